@@ -1,0 +1,307 @@
+"""Planar contact simulation of the DTAR in a vertical tube (Sec. 4.3 / future work).
+
+Model
+-----
+* Rigid rectangle ``w x h`` (h = O-ring spacing), mass ``M``, inertia ``I`` about the
+  CoM (the body centre), state ``(x, y, angle)``; tube walls at ``x = -d_wall/2`` and
+  ``x = +d_wall/2``.
+* Four candidate contact points: the body corners ``(+-w/2, +-h/2)`` (the O-rings),
+  each tested against both walls.  Coulomb friction ``mu``, perfectly inelastic
+  normal impacts (no restitution: the O-rings are soft).
+* Gravity ``-M g`` at the CoM and the eccentric force of the motor,
+  ``F(t) = m e omega^2 (cos(omega t + phase), sin(omega t + phase))`` expressed in the
+  body frame (the motor is fixed to the body), applied on the body axis at height
+  ``z_ecc`` above the body centre.  As in the thesis (Sec. 4.2.1) the eccentric
+  mass is an external force: the CoM does not move with it.
+
+Integrator
+----------
+Velocity-level time stepping with complementarity (Stewart-Trinkle / Anitescu):
+per step ``dt``, contact impulses (normal ``>= 0``, friction in the Coulomb box
+``|t| <= mu n``) are found so that the post-step normal velocity satisfies
+``v_n >= -gap/dt`` (speculative contact, no penetration, small Baumgarte term for
+residual penetration), complementary with the normal impulse; friction is maximal
+dissipation.  The small mixed LCP is solved with projected Gauss-Seidel (fixed
+iteration order, warm start from the previous step -> deterministic).  Positions
+are then advanced with the new velocity (semi-implicit Euler).
+
+No sympy; only numpy + matplotlib (for the figure).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Dict, Iterable, List, Optional
+
+import numpy as np
+
+from .dtar import MEASURED_V_SEC_4_4_1, PARAMETERS, resolve_params, theta_m
+
+__all__ = ["PLACEMENTS", "placement_z", "simulate", "simulate_placements",
+           "plot_simulation"]
+
+#: The three eccentric-mass placements of Fig. 4.5 (see :func:`placement_z`).
+PLACEMENTS = ("below", "between", "above")
+
+_CONTACT_NAMES = ("BL", "BR", "TL", "TR")  # bottom/top, left/right corner (body frame)
+OPEN, STICK, SLIP = 0, 1, 2
+
+
+def placement_z(params: Optional[dict] = None, placement: str = "above") -> float:
+    """z_ecc (height of the eccentric mass above the body centre) of a Fig. 4.5
+    placement: 'above' -> h/2 + l_e (l_e above the top O-ring, the analysed
+    design), 'below' -> -(h/2 + l_e) (mirror image), 'between' -> 0 (centre)."""
+    p = resolve_params(params)
+    if placement == "above":
+        return 0.5 * p["h"] + p["l_e"]
+    if placement == "below":
+        return -(0.5 * p["h"] + p["l_e"])
+    if placement == "between":
+        return 0.0
+    raise ValueError(f"parameter 'placement' must be one of {PLACEMENTS}, got {placement!r}")
+
+
+def simulate(params: Optional[dict] = None, z_ecc: Optional[float] = None,
+             t_end: float = 0.3, dt: float = 2e-5, *, phase: float = 0.0,
+             t_transient: Optional[float] = None, x0: float = 0.0,
+             angle0: float = 0.0, iterations: int = 40, record_every: int = 5,
+             placement: Optional[str] = None) -> dict:
+    """Simulate the planar DTAR.
+
+    Parameters
+    ----------
+    params : partial dict merged over ``dtar.DEFAULTS`` (same names/validation).
+    z_ecc : eccentric-mass height above the body centre [m] (default: 'above').
+    t_end, dt : simulated time and time step [s].
+    phase : initial phase of the eccentric force (body frame) [rad].
+    t_transient : start of the averaging window for ``climb_rate``
+        (default ``min(0.1 s, t_end/3)``).
+    x0, angle0 : initial horizontal offset of the centre [m] and tilt [rad]; the
+        body starts at rest.
+    placement : alternatively one of PLACEMENTS (overrides z_ecc).
+
+    Returns
+    -------
+    dict with ``t, x, y, angle`` (recorded every ``record_every`` steps),
+    ``contacts`` (int array [n_rec, 4] of OPEN/STICK/SLIP for corners
+    BL, BR, TL, TR), ``contact_names``, ``climb_rate`` (mean vertical velocity
+    of the centre over [t_transient, t_end], m/s), ``max_abs_angle``,
+    ``max_penetration``, ``z_ecc``, ``params``, ``dt``, ``t_transient``.
+    """
+    p = resolve_params(params)
+    if placement is not None:
+        z_ecc = placement_z(p, placement)
+    if z_ecc is None:
+        z_ecc = placement_z(p, "above")
+    for name, val, cond in (("t_end", t_end, t_end > 0), ("dt", dt, 0 < dt <= t_end),
+                            ("z_ecc", z_ecc, True), ("phase", phase, True)):
+        if not (isinstance(val, (int, float)) and math.isfinite(val) and cond):
+            raise ValueError(f"parameter {name!r} invalid: {val!r}")
+    if p["d_wall"] <= p["w"]:
+        raise ValueError(f"parameter 'd_wall' must exceed w for the body to fit "
+                         f"(d_wall={p['d_wall']:g}, w={p['w']:g})")
+    if t_transient is None:
+        t_transient = min(0.1, t_end / 3.0)
+    M, I, g, mu = p["M"], p["I"], p["g"], p["mu"]
+    F0 = p["m"] * p["e"] * p["omega"] ** 2
+    om = p["omega"]
+    half_d = 0.5 * p["d_wall"]
+    corners = [(-0.5 * p["w"], -0.5 * p["h"]), (0.5 * p["w"], -0.5 * p["h"]),
+               (-0.5 * p["w"], 0.5 * p["h"]), (0.5 * p["w"], 0.5 * p["h"])]
+    invM, invI = 1.0 / M, 1.0 / I
+    beta = 0.2                      # Baumgarte factor for residual penetration
+    n_steps = int(round(t_end / dt))
+    n_rec = n_steps // record_every + 1
+
+    x, y, th = float(x0), 0.0, float(angle0)
+    vx = vy = wz = 0.0
+    T = np.empty(n_rec)
+    X = np.empty(n_rec)
+    Y = np.empty(n_rec)
+    A = np.empty(n_rec)
+    C = np.zeros((n_rec, 4), dtype=np.int8)
+    warm: Dict[tuple, list] = {}
+    state = [OPEN] * 4
+    max_pen = 0.0
+    rec = 0
+    for k in range(n_steps + 1):
+        t = k * dt
+        if k % record_every == 0 and rec < n_rec:
+            T[rec], X[rec], Y[rec], A[rec] = t, x, y, th
+            C[rec] = state
+            rec += 1
+        if k == n_steps:
+            break
+        c, s = math.cos(th), math.sin(th)
+        # eccentric force in the body frame -> world, applied at (0, z_ecc) body
+        ph = om * t + phase
+        fbx, fby = F0 * math.cos(ph), F0 * math.sin(ph)
+        fx, fy = c * fbx - s * fby, s * fbx + c * fby
+        rex, rey = -s * z_ecc, c * z_ecc
+        tau = rex * fy - rey * fx
+        # free velocity
+        vx += dt * fx * invM
+        vy += dt * (fy * invM - g)
+        wz += dt * tau * invI
+        # contact candidates
+        speed = abs(vx) + abs(wz) * 0.5 * (p["w"] + p["h"])
+        margin = 2.0 * speed * dt + 1e-7
+        cons = []
+        for i, (bx, by) in enumerate(corners):
+            rx, ry = c * bx - s * by, s * bx + c * by
+            px = x + rx
+            for nx, gap in ((1.0, px + half_d), (-1.0, half_d - px)):
+                if gap < margin:
+                    max_pen = max(max_pen, -gap)
+                    # J_n = (nx, 0, -nx*ry); J_t = (0, 1, rx)
+                    jn = (nx, -nx * ry)
+                    jt = rx
+                    wnn = invM + invI * jn[1] * jn[1]
+                    wtt = invM + invI * jt * jt
+                    bias = gap / dt if gap > 0 else beta * gap / dt
+                    key = (i, nx)
+                    ln, lt = warm.get(key, (0.0, 0.0))
+                    cons.append([i, nx, jn, jt, wnn, wtt, bias, ln, lt, key])
+        # warm start
+        for cn in cons:
+            ln, lt = cn[7], cn[8]
+            if ln or lt:
+                jn, jt = cn[2], cn[3]
+                vx += invM * jn[0] * ln
+                vy += invM * lt
+                wz += invI * (jn[1] * ln + jt * lt)
+        for _ in range(iterations if cons else 0):
+            delta = 0.0
+            for cn in cons:
+                _, nx, jn, jt, wnn, wtt, bias, ln, lt, _k = cn
+                vn = jn[0] * vx + jn[1] * wz
+                new_ln = max(0.0, ln - (vn + bias) / wnn)
+                dln = new_ln - ln
+                if dln:
+                    vx += invM * jn[0] * dln
+                    wz += invI * jn[1] * dln
+                vt = vy + jt * wz
+                lim = mu * new_ln
+                new_lt = min(lim, max(-lim, lt - vt / wtt))
+                dlt = new_lt - lt
+                if dlt:
+                    vy += invM * dlt
+                    wz += invI * jt * dlt
+                cn[7], cn[8] = new_ln, new_lt
+                delta = max(delta, abs(dln), abs(dlt))
+            if delta < 1e-12 * M:
+                break
+        warm = {}
+        state = [OPEN] * 4
+        for cn in cons:
+            i, ln, lt = cn[0], cn[7], cn[8]
+            if ln > 0.0:
+                warm[cn[9]] = (ln, lt)
+                st = SLIP if abs(lt) >= mu * ln * (1 - 1e-6) else STICK
+                state[i] = max(state[i], st) if state[i] != OPEN else st
+        x += dt * vx
+        y += dt * vy
+        th += dt * wz
+    T, X, Y, A, C = T[:rec], X[:rec], Y[:rec], A[:rec], C[:rec]
+    mask = T >= t_transient
+    if mask.sum() >= 2:
+        tt, yy = T[mask], Y[mask]
+        climb = float((yy[-1] - yy[0]) / (tt[-1] - tt[0]))
+    else:
+        climb = float("nan")
+    return {"t": T, "x": X, "y": Y, "angle": A, "contacts": C,
+            "contact_names": _CONTACT_NAMES, "climb_rate": climb,
+            "max_abs_angle": float(np.max(np.abs(A[mask]))) if mask.any() else float("nan"),
+            "max_penetration": max_pen, "z_ecc": float(z_ecc), "params": p,
+            "dt": dt, "t_transient": float(t_transient)}
+
+
+def simulate_placements(params: Optional[dict] = None, t_end: float = 0.3,
+                        dt: float = 2e-5, **kw) -> Dict[str, dict]:
+    """Run :func:`simulate` for the three Fig. 4.5 placements."""
+    return {pl: simulate(params, placement=pl, t_end=t_end, dt=dt, **kw)
+            for pl in PLACEMENTS}
+
+
+def plot_simulation(results, path: str = "dtar_simulation.png", dpi: int = 200,
+                    v_eq413: Optional[float] = None) -> str:
+    """Fig.-4.5-like figure: y(t) of the placements, tilt angle traces, and body
+    snapshots in the tube.  ``results``: dict placement -> simulate() result
+    (e.g. from :func:`simulate_placements`) or a list of results."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon
+
+    if not isinstance(results, dict):
+        results = {f"z_ecc={r['z_ecc'] * 1e3:.1f} mm": r for r in results}
+    labels = {"below": "below bottom O-ring", "between": "between O-rings",
+              "above": "above top O-ring"}
+    colors = ["tab:red", "tab:orange", "tab:green", "tab:blue", "tab:purple"]
+    fig = plt.figure(figsize=(11, 6.2), constrained_layout=True)
+    gs = fig.add_gridspec(2, 4, width_ratios=[2.2, 1, 1, 1])
+    ax_y = fig.add_subplot(gs[0, 0])
+    ax_a = fig.add_subplot(gs[1, 0], sharex=ax_y)
+    for j, (name, r) in enumerate(results.items()):
+        col = colors[j % len(colors)]
+        lab = f"{labels.get(name, name)}: {r['climb_rate']:+.3f} m/s"
+        ax_y.plot(r["t"] * 1e3, r["y"] * 1e3, color=col, lw=1.4, label=lab)
+        ax_a.plot(r["t"] * 1e3, np.degrees(r["angle"]), color=col, lw=0.8)
+    first = next(iter(results.values()))
+    if v_eq413 is None:
+        from .dtar import climb_rate
+        v_eq413 = climb_rate(first["params"])
+    t0 = first["t_transient"]
+    tt = np.array([t0, first["t"][-1]])
+    if v_eq413 is not None:
+        y0 = np.interp(t0, first["t"], results.get("above", first)["y"])
+        ax_y.plot(tt * 1e3, (y0 + v_eq413 * (tt - t0)) * 1e3, "k--", lw=1,
+                  label=f"Eq. 4.13: {v_eq413:.3f} m/s")
+    y0 = np.interp(t0, first["t"], results.get("above", first)["y"])
+    ax_y.plot(tt * 1e3, (y0 + MEASURED_V_SEC_4_4_1 * (tt - t0)) * 1e3, "k:", lw=1,
+              label=f"measured (Sec. 4.4.1): {MEASURED_V_SEC_4_4_1} m/s")
+    ax_y.axhline(0.0, color="g", lw=0.8)
+    ax_y.axvline(t0 * 1e3, color="0.6", lw=0.6, ls="-.")
+    ax_y.set_ylabel("centre height $y$ [mm]")
+    ax_y.legend(fontsize=7.5, loc="best")
+    ax_y.set_title("vertical position (green: start height)", fontsize=9)
+    tm = theta_m(first["params"])
+    if tm is not None:
+        for sgn in (1, -1):
+            ax_a.axhline(sgn * math.degrees(tm), color="k", lw=0.6, ls="--")
+    ax_a.set_ylabel("tilt [deg]  (dashed: $\\pm\\theta_m$)")
+    ax_a.set_xlabel("time [ms]")
+    # snapshots
+    p = first["params"]
+    d, w, h = p["d_wall"], p["w"], p["h"]
+    for j, (name, r) in enumerate(list(results.items())[:3]):
+        ax = fig.add_subplot(gs[:, 1 + j])
+        col = colors[j % len(colors)]
+        n = len(r["t"])
+        idx = np.linspace(0, n - 1, 7).astype(int)
+        ymin, ymax = r["y"].min(), r["y"].max()
+        for a, i in enumerate(idx):
+            c, s = math.cos(r["angle"][i]), math.sin(r["angle"][i])
+            pts = [(-w / 2, -h / 2), (w / 2, -h / 2), (w / 2, h / 2), (-w / 2, h / 2)]
+            P = [((r["x"][i] + c * bx - s * by) * 1e3, (r["y"][i] + s * bx + c * by) * 1e3)
+                 for bx, by in pts]
+            ax.add_patch(Polygon(P, closed=True, fc=col, ec="k",
+                                 alpha=0.15 + 0.8 * a / (len(idx) - 1), lw=0.6))
+            ze = r["z_ecc"]
+            ax.plot((r["x"][i] - s * ze) * 1e3, (r["y"][i] + c * ze) * 1e3, "k.", ms=3)
+        ax.axvline(-d / 2 * 1e3, color="k", lw=2)
+        ax.axvline(d / 2 * 1e3, color="k", lw=2)
+        ax.axhline(0.0, color="g", lw=0.8)
+        ax.set_xlim(-d / 2 * 1e3 - 1.5, d / 2 * 1e3 + 1.5)
+        ax.set_ylim((ymin - h) * 1e3, (ymax + h) * 1e3)
+        ax.set_aspect("equal")
+        ax.set_title(f"{labels.get(name, name)}\n(7 snapshots, 0-{r['t'][-1] * 1e3:.0f} ms;"
+                     f" dot = ecc. mass)", fontsize=8)
+        ax.set_xlabel("x [mm]")
+        if j == 0:
+            ax.set_ylabel("y [mm]")
+    fig.suptitle("DTAR planar contact simulation (velocity-level Coulomb LCP, PGS)",
+                 fontsize=10)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
