@@ -37,7 +37,8 @@ import numpy as np
 
 from .dtar import MEASURED_V_SEC_4_4_1, PARAMETERS, resolve_params, theta_m
 
-__all__ = ["PLACEMENTS", "placement_z", "simulate", "simulate_placements",
+__all__ = ["PLACEMENTS", "COMPARISON_POINTS", "placement_z", "simulate",
+           "simulate_placements", "compare_with_conditions",
            "plot_simulation"]
 
 #: The three eccentric-mass placements of Fig. 4.5 (see :func:`placement_z`).
@@ -217,9 +218,13 @@ def simulate(params: Optional[dict] = None, z_ecc: Optional[float] = None,
 
 
 def simulate_placements(params: Optional[dict] = None, t_end: float = 0.3,
-                        dt: float = 2e-5, **kw) -> Dict[str, dict]:
-    """Run :func:`simulate` for the three Fig. 4.5 placements."""
-    return {pl: simulate(params, placement=pl, t_end=t_end, dt=dt, **kw)
+                        dt: float = 2e-5, angle0: float = 1e-3,
+                        **kw) -> Dict[str, dict]:
+    """Run :func:`simulate` for the three Fig. 4.5 placements.  A small initial
+    tilt ``angle0`` (default 1e-3 rad) breaks the exact left/right symmetry that
+    would otherwise keep the 'between' body in a (unstable) purely translating
+    motion."""
+    return {pl: simulate(params, placement=pl, t_end=t_end, dt=dt, angle0=angle0, **kw)
             for pl in PLACEMENTS}
 
 
@@ -274,6 +279,7 @@ def plot_simulation(results, path: str = "dtar_simulation.png", dpi: int = 200,
     # snapshots
     p = first["params"]
     d, w, h = p["d_wall"], p["w"], p["h"]
+    span = max(r["y"].max() - r["y"].min() for r in results.values()) + 2 * h
     for j, (name, r) in enumerate(list(results.items())[:3]):
         ax = fig.add_subplot(gs[:, 1 + j])
         col = colors[j % len(colors)]
@@ -293,15 +299,53 @@ def plot_simulation(results, path: str = "dtar_simulation.png", dpi: int = 200,
         ax.axvline(d / 2 * 1e3, color="k", lw=2)
         ax.axhline(0.0, color="g", lw=0.8)
         ax.set_xlim(-d / 2 * 1e3 - 1.5, d / 2 * 1e3 + 1.5)
-        ax.set_ylim((ymin - h) * 1e3, (ymax + h) * 1e3)
+        mid = 0.5 * (ymin + ymax)
+        ax.set_ylim((mid - span / 2) * 1e3, (mid + span / 2) * 1e3)
         ax.set_aspect("equal")
-        ax.set_title(f"{labels.get(name, name)}\n(7 snapshots, 0-{r['t'][-1] * 1e3:.0f} ms;"
-                     f" dot = ecc. mass)", fontsize=8)
+        ax.set_title(labels.get(name, name).replace(" O-", "\nO-"), fontsize=8.5)
         ax.set_xlabel("x [mm]")
         if j == 0:
             ax.set_ylabel("y [mm]")
-    fig.suptitle("DTAR planar contact simulation (velocity-level Coulomb LCP, PGS)",
-                 fontsize=10)
+    fig.suptitle("DTAR planar contact simulation (velocity-level Coulomb LCP, PGS); right: "
+                 f"7 snapshots over 0-{first['t'][-1] * 1e3:.0f} ms, darker = later, "
+                 "dot = eccentric mass", fontsize=9.5)
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
+
+
+#: Points compared in docs/dtar.md (simulation vs the analytic conditions).
+COMPARISON_POINTS = (
+    ("Table 4.1", {}),
+    ("omega=300", {"omega": 300.0}),
+    ("omega=400", {"omega": 400.0}),
+    ("omega=800", {"omega": 800.0}),
+    ("mu=0.1", {"mu": 0.1}),
+    ("mu=0.3", {"mu": 0.3}),
+    ("mu=0.8", {"mu": 0.8}),
+    ("d_wall=13.2mm", {"d_wall": 0.0132}),
+    ("d_wall=14.0mm", {"d_wall": 0.014}),
+    ("Fig4.7a d=14mm", {"w": 0.0128, "h": 0.0154, "d_wall": 0.014}),
+    ("Fig4.7a d=16mm", {"w": 0.0128, "h": 0.0154, "d_wall": 0.016}),
+    ("Fig4.7a d=18mm", {"w": 0.0128, "h": 0.0154, "d_wall": 0.018}),
+    ("Fig4.7a d=20mm", {"w": 0.0128, "h": 0.0154, "d_wall": 0.020}),
+)
+
+
+def compare_with_conditions(points: Optional[Iterable] = None, full: bool = False,
+                            placement: str = "above") -> List[dict]:
+    """Simulated climb rate vs the analytic conditions at a few parameter points.
+
+    ``full=False``: 0.3 s simulated, dt = 2e-5 s (a few seconds per point);
+    ``full=True``: 1.0 s, dt = 1e-5 s.  Returns one dict per point with the
+    :func:`planner.dtar.analyse` keys plus ``label``, ``params``, ``V_sim``.
+    """
+    from .dtar import analyse
+
+    t_end, dt = (1.0, 1e-5) if full else (0.3, 2e-5)
+    rows = []
+    for label, pp in (points if points is not None else COMPARISON_POINTS):
+        a = analyse(pp)
+        r = simulate(pp, placement=placement, t_end=t_end, dt=dt)
+        rows.append(dict(a, label=label, params=dict(pp), V_sim=r["climb_rate"]))
+    return rows

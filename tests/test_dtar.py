@@ -241,6 +241,17 @@ def test_sim_fig_4_5_directions(sims):
         assert r["max_abs_angle"] <= D.theta_m() + 1e-6
 
 
+def test_sim_between_is_unstable():
+    """Fig. 4.5 middle: 'unstable motion'.  With the eccentric mass at the centre
+    the upright, purely translating motion is an equilibrium of the symmetric
+    problem (tilt stays exactly 0), but a 1e-4 rad initial tilt grows by more
+    than two orders of magnitude within 0.05 s."""
+    sym = S.simulate(None, placement="between", t_end=0.05, dt=4e-5)
+    assert np.max(np.abs(sym["angle"])) < 1e-9
+    pert = S.simulate(None, placement="between", t_end=0.05, dt=4e-5, angle0=1e-4)
+    assert np.max(np.abs(pert["angle"][pert["t"] > 0.03])) > 1e-2
+
+
 def test_sim_deterministic_and_free_fall():
     a = S.simulate(None, placement="above", t_end=0.02, dt=4e-5)
     b = S.simulate(None, placement="above", t_end=0.02, dt=4e-5)
