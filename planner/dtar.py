@@ -71,6 +71,7 @@ __all__ = [
     "jamming_printed_terms",
     "jamming_omega_min_printed",
     "jamming_omega_min_printed_fixed_cot",
+    "jamming_omega_min_corrected",
     "wedged",
     "gait_validity",
     "climb_rate",
@@ -406,6 +407,34 @@ def jamming_omega_min_printed(params: Optional[dict] = None) -> float:
     t = jamming_printed_terms(p)
     rhs = p["M"] * p["g"] / math.cos(t["theta_m"]) / math.tan(abs(t["ratio"]))
     return math.sqrt(max(rhs, 0.0) / (p["m"] * p["e"]))
+
+
+def jamming_omega_min_corrected(params: Optional[dict] = None) -> float:
+    """Corrected Eq. 4.8/4.10 in the thesis's own notation (critical vertex p):
+
+        F > M g sec(theta_m) / ( (b_y - p_y)/(p_x - b_x) - tan(theta_m) )
+
+    with the printed p, b_x = G_x, and b_y the height at which the eccentric
+    force's line of action (along the body width axis, through E) crosses the
+    vertical through the CoM:  b_y = E_y + (E_x - G_x) tan(theta_m)
+    = (h + l_e) cos - (w/2) sin + (h/2 + l_e) sin tan   (CoM at the centre).
+    Differences to the print: a slope ratio instead of cot(ratio), the
+    ``- tan(theta_m)`` from F's vertical component, and b_y.  Equals the LP
+    whenever p is the critical vertex (Table 4.1 and its neighbourhood).
+    Returns inf if the denominator is <= 0 (no jam for any F at this vertex).
+    """
+    p = resolve_params(params)
+    pose = jammed_pose(p)
+    th, G, E = pose["theta"], pose["G"], pose["E"]
+    verts = _plus_region_vertices(p, pose)
+    px, py = verts["p"]
+    bx = G[0]
+    by = E[1] + (E[0] - G[0]) * math.tan(th)
+    den = (by - py) / (px - bx) - math.tan(th)
+    if den <= 0:
+        return math.inf
+    F = p["M"] * p["g"] / math.cos(th) / den
+    return math.sqrt(F / (p["m"] * p["e"]))
 
 
 def jamming_omega_min_printed_fixed_cot(params: Optional[dict] = None) -> float:

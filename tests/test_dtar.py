@@ -100,11 +100,11 @@ def test_lp_clearly_jammed_and_clearly_slipping():
     assert not D.jamming_feasible({"mu": 0.0})
     assert not D.jamming_feasible({"mu": 0.0}, F=100.0)
     assert D.jamming_omega_min({"mu": 0.0}) == math.inf
-    # tiny friction needs a huge force: F_lo ~ Mg / (2 mu) as mu -> 0 (vertical
-    # load shared by two cones whose normal force is at least F_lo/2 each ... the
-    # hand bound: friction capacity mu (N1+N2) >= Mg with N1+N2 ~ F  =>  F >~ Mg/mu)
-    F_lo, _ = D.jamming_force_range({"mu": 0.01})
-    assert F_lo > 0.5 * M * G / 0.01
+    # tiny friction (mu = 0.01): never jams, for any F -- the eccentric force has
+    # its own downward component F sin(theta_m) = 0.066 F which exceeds the
+    # friction it can mobilise (~mu (N1+N2) ~ 2.5 mu F)
+    assert D.jamming_force_range({"mu": 0.01}) == (math.inf, math.inf)
+    assert not D.jamming_feasible({"mu": 0.01}, F=1e3)
     # at Table 4.1 the eccentric force (0.234 N) jams, a force below F_lo does not
     F_lo, F_hi = D.jamming_force_range()
     assert F_hi == math.inf
@@ -134,6 +134,27 @@ def test_lp_hand_checked_statics():
     assert D.jamming_omega_min() == pytest.approx(228.19, abs=0.01)
 
 
+@pytest.mark.parametrize("mu", [0.1, 0.3, 0.5])
+def test_lp_matches_hand_statics_with_both_contacts_slipping(mu):
+    """At the jamming threshold both contacts are at the upper edge of their cones
+    (f_i = mu N_i, impending downward slip).  Three equilibrium equations
+    (horizontal, vertical, moment about c1) in N1, N2, F solved by hand-written
+    3x3 algebra must give the LP's F_lo."""
+    t = math.asin(DW / math.hypot(W, H)) - math.atan(W / H)
+    c, s = math.cos(t), math.sin(t)
+    c2x, c2y = DW, H * c - W * s
+    Gx = DW / 2
+    Ex, Ey = W / 2 * c + (H + LE) * s, -W / 2 * s + (H + LE) * c
+    ux, uy = c, -s
+    Mg = M * G
+    A = np.array([[1.0, -1.0, ux],                      # N1 - N2 + F ux = 0
+                  [mu, mu, uy],                         # mu(N1+N2) + F uy = Mg
+                  [0.0, mu * c2x + c2y, Ex * uy - Ey * ux]])  # moments about c1
+    N1, N2, F = np.linalg.solve(A, [0.0, Mg, Mg * Gx])
+    assert N1 > 0 and N2 > 0
+    assert D.jamming_force_range({"mu": mu})[0] == pytest.approx(F, rel=1e-6)
+
+
 @pytest.mark.parametrize("over", [{}, {"mu": 0.3}, {"mu": 0.45}, {"l_e": 0.002},
                                   {"d_wall": 0.0132}, {"h": 0.01, "d_wall": 0.0138},
                                   {"w": 0.0128, "h": 0.0154, "d_wall": 0.016}])
@@ -158,6 +179,11 @@ def test_printed_eq_4_10_disagrees_with_lp():
     assert fixed == pytest.approx(238.30, abs=0.01)
     assert (lp - printed) / lp == pytest.approx(0.0385, abs=1e-3)
     assert (fixed - lp) / lp == pytest.approx(0.0443, abs=1e-3)
+    # corrected closed form (docs/dtar.md) reproduces the LP
+    assert D.jamming_omega_min_corrected() == pytest.approx(lp, rel=1e-9)
+    for over in ({"mu": 0.3}, {"d_wall": 0.0132}, {"l_e": 0.003}):
+        assert D.jamming_omega_min_corrected(over) == pytest.approx(
+            D.jamming_omega_min(over), rel=1e-6)
     # the printed b_x is the CoM abscissa, but b_y is not the height of the CoM,
     # of E, nor of the intersection of the gravity and F lines of action
     pose = D.jammed_pose()
