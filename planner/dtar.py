@@ -76,6 +76,7 @@ __all__ = [
     "gait_validity",
     "climb_rate",
     "analyse",
+    "default_range",
     "parameter_map",
     "plot_map",
 ]
@@ -539,10 +540,30 @@ def analyse(params: Optional[dict] = None) -> dict:
 
 
 # ------------------------------------------------------------------ parameter map
+def default_range(name: str, params: Optional[dict] = None) -> Tuple[float, float]:
+    """Default sweep range of a map axis: d_wall (w + 0.1 mm, 1.11 d_wall) [13.1-15
+    mm for Table 4.1], h (4, 16 mm) for Table 4.1 (0.5x-2x), otherwise 0.5x-1.5x
+    the base value (alpha: 0-pi/2)."""
+    p = resolve_params(params)
+    if name not in PARAMETERS:
+        raise ValueError(f"unknown DTAR parameter {name!r} for the map axis")
+    if name == "d_wall":
+        return (p["w"] + 1e-4, 1.11 * p["d_wall"])
+    if name == "h":
+        return (0.5 * p["h"], 2.0 * p["h"])
+    if name == "alpha":
+        return (0.0, 0.5 * math.pi)
+    v = p[name]
+    if v == 0.0:
+        return (0.0, 1.0)
+    return (0.5 * v, 1.5 * v)
+
+
 def parameter_map(params: Optional[dict] = None, xname: str = "d_wall",
-                  yname: str = "h", xrange: Iterable[float] = (0.0131, 0.0150),
-                  yrange: Iterable[float] = (0.004, 0.016), n: int = 41) -> dict:
-    """Sweep two parameters on an n x n grid.
+                  yname: str = "h", xrange: Optional[Iterable[float]] = None,
+                  yrange: Optional[Iterable[float]] = None, n: int = 41) -> dict:
+    """Sweep two parameters on an n x n grid (ranges default to
+    :func:`default_range`).
 
     Returns dict with ``x``, ``y`` (1-D), and 2-D arrays indexed ``[iy, ix]``:
     ``omega_min`` (max of rotation and jamming minima, NaN where the geometry is
@@ -557,6 +578,10 @@ def parameter_map(params: Optional[dict] = None, xname: str = "d_wall",
             raise ValueError(f"unknown DTAR parameter {nm!r} for the map axis")
     if xname == yname:
         raise ValueError(f"map axes must differ, got {xname!r} twice")
+    if xrange is None:
+        xrange = default_range(xname, params)
+    if yrange is None:
+        yrange = default_range(yname, params)
     n = int(n)
     if n < 2:
         raise ValueError(f"parameter 'n' must be >= 2, got {n}")
@@ -607,7 +632,7 @@ def _axis(name):
 
 def plot_map(result: Optional[dict] = None, path: str = "dtar_map.png",
              params: Optional[dict] = None, xname: str = "d_wall", yname: str = "h",
-             xrange=(0.0131, 0.0150), yrange=(0.004, 0.016), n: int = 41,
+             xrange=None, yrange=None, n: int = 41,
              dpi: int = 200) -> str:
     """Write a two-panel PNG (minimum omega, climbing rate) of a parameter map.
 
