@@ -1,0 +1,1 @@
+"""Emitted by modelgen from modelgen/specs; do not edit by hand (climb derive regenerates)."""

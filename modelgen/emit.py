@@ -1,0 +1,250 @@
+"""Emit generated/<model>/ from a spec: CasADi functions, C, equations.md, model.json, manifest."""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import jinja2
+import sympy as sp
+
+from . import mechanics, nondim
+from .functions import Builder
+from .mechanics import S
+from .spec import Spec, load_spec, spec_path
+
+GENERATED = Path(__file__).resolve().parent.parent / "generated"
+GENERATOR_VERSION = "1"
+_TEMPLATES = jinja2.Environment(loader=jinja2.FileSystemLoader(str(Path(__file__).parent / "templates")),
+                                keep_trailing_newline=True, undefined=jinja2.StrictUndefined)
+
+
+def _symbol_latex(name: str) -> str:
+    """theta_dot -> \\dot{\\theta}, zeta_dot_hat -> \\dot{\\hat{\\zeta}}, b1 -> b_{1}."""
+    deco = []
+    parts = name.split("_")
+    while len(parts) > 1 and parts[-1] in ("dot", "ddot", "hat"):
+        deco.append(parts.pop())
+    core = sp.latex(sp.Symbol("_".join(parts)))
+    for d in ("hat", "dot", "ddot"):
+        if d in deco:
+            core = f"\\{d}{{{core}}}"
+    return core
+
+
+def _latex(e):
+    e = sp.sympify(e)
+    names = {s: _symbol_latex(s.name) for s in e.free_symbols if isinstance(s, sp.Symbol)}
+    return sp.latex(e, order="lex", symbol_names=names)
+
+
+def _num(v):
+    """Stable text for a float: the shortest repr that round-trips."""
+    return float(repr(float(v)))
+
+
+def derive_model(spec: Spec):
+    phases, resets = mechanics.derive(spec)
+    nd = nondim.analyse(spec)
+    nd_phases = {name: nondim.phase_equations(spec, ph, nd) for name, ph in phases.items()}
+    builder = Builder(spec, phases, resets, nd, nd_phases)
+    section_phase = builder.build_all()
+    return phases, resets, nd, nd_phases, builder, section_phase
+
+
+def _description(spec, phases, nd, builder, section_phase, defaults_groups):
+    params = [{"name": p.name, "unit": p.unit, "default": p.default, "description": p.description,
+               "table": p.table} for p in spec.parameters]
+    groups = [{"name": g.name, "expr": str(g.expr), "solves": g.solves, "description": g.description,
+               "default": _num(v)} for g, v in zip(spec.groups, defaults_groups)]
+    desc = {
+        "name": spec.name, "title": spec.title, "thesis": spec.thesis, "description": spec.description,
+        "parameters": params, "groups": groups,
+        "base_parameters": [str(b) for b in nd.base_params],
+        "buckingham": {"parameters": len(spec.parameters), "rank": nd.rank, "groups": nd.count},
+        "scales": {k: str(v) for k, v in spec.scales.items()},
+        "clock": None if not spec.clock else {"name": spec.clock["name"], "rate": str(spec.clock["rate"]),
+                                              "period": float(sp.N(spec.clock["period"]))},
+        "prescribed": {k: {"expr": str(v[0]), "unit": v[1], "description": v[2]} for k, v in spec.prescribed.items()},
+        "coordinates": [{"name": c.name, "unit": c.unit} for c in spec.coordinates],
+        "phases": {}, "guards": {}, "resets": {}, "sections": {}, "functions": {},
+    }
+    for name, ph in phases.items():
+        sp_ph = spec.phases[name]
+        desc["phases"][name] = {
+            "state": ph.state, "n_coordinates": ph.n,
+            "coordinates": [c.name for c in sp_ph.coordinates], "anchors": [a.name for a in sp_ph.anchors],
+            "contacts": [{"name": c.name, "kind": c.kind, "normal": list(c.normal)} for c in ph.contacts],
+            "prescribed": list(spec.prescribed), "description": sp_ph.description,
+            "clock_index": ph.state.index(spec.clock["name"]) if spec.clock else None,
+        }
+    for gname, gd in spec.guards.items():
+        desc["guards"][gname] = {"phase": gd.phase, "direction": gd.direction, "next": gd.next, "reset": gd.reset,
+                                 "outcome": gd.outcome, "expr": str(gd.expr), "description": gd.description}
+    for gname, gd in spec.guards.items():
+        if gd.outcome is None:
+            rs = spec.resets[gd.reset]
+            desc["resets"][gname] = {"name": rs.name, "kind": rs.kind, "flip": rs.flip, "source": gd.phase,
+                                     "target": gd.next}
+    for sname, sec in spec.sections.items():
+        desc["sections"][sname] = {"guard": sec.guard, "phase": section_phase[sname], "state": sec.state,
+                                   "clock_value": None if sec.clock_value is None else float(sp.N(sec.clock_value)),
+                                   "description": sec.description}
+    for fname, f in builder.functions.items():
+        desc["functions"][fname] = {"c_name": f.name(), "inputs": f.name_in(), "outputs": f.name_out(),
+                                    "doc": builder.docs[fname]}
+    return desc
+
+
+def _equations_md(spec, phases, resets, nd, nd_phases, defaults_groups):
+    refs = spec.raw.get("references", {})
+    env = {"name": spec.name, "title": spec.title, "thesis": spec.thesis, "sha": spec.sha256, "refs": refs}
+    env["prescribed"] = [{"latex": f"{_latex(S(k))} = {_latex(v[0])}", "description": v[2]} for k, v in spec.prescribed.items()]
+    env["parameters"] = [{"name": p.name, "unit": p.unit, "default": p.default, "description": p.description}
+                         for p in spec.parameters]
+    out = []
+    for name, ph in phases.items():
+        M = [(i + 1, j + 1, _latex(ph.M[i, j])) for i in range(ph.n) for j in range(i, ph.n)]
+        h = [(i + 1, _latex(ph.h[i])) for i in range(ph.n)]
+        cts = []
+        for c in ph.contacts:
+            if c.kind == "pin":
+                cts.append({"name": c.name, "kind": c.kind, "A": _latex(c.A), "bias": _latex(c.bias)})
+            else:
+                cts.append({"name": c.name, "kind": c.kind, "leg": _latex(c.leg_lambda)})
+        emb = [(_latex(S(k)), _latex(v)) for k, v in spec.phases[name].embedding.items()]
+        out.append({"name": name, "description": spec.phases[name].description, "state": ph.state, "M": M, "h": h,
+                    "contacts": cts, "torque": [(k, _latex(v)) for k, v in ph.torque.items()],
+                    "T": _latex(ph.T), "V": _latex(ph.V), "embedding": emb,
+                    "ref": refs.get(f"phase_{name}", "")})
+    env["phases"] = out
+    env["guards"] = [{"name": g.name, "phase": g.phase, "expr": _latex(g.expr), "direction": g.direction,
+                      "then": (f"`{g.next}` via reset `{g.reset}`" if g.outcome is None else f"outcome `{g.outcome}`")}
+                     for g in spec.guards.values()]
+    rl = []
+    for gname, rm in resets.items():
+        src = phases[rm.source]
+        dst = phases[rm.target]
+        impact = None
+        if rm.impact_qd is not None:
+            impact = [(_latex(q), _latex(v)) for q, v in zip(src.qd, rm.impact_qd)]
+        rl.append({"name": gname, "kind": rm.kind, "source": rm.source, "target": rm.target, "impact": impact,
+                   "map": [(_symbol_latex(n), _latex(v)) for n, v in zip(dst.state, rm.state_map)],
+                   "ref": refs.get(f"reset_{gname}", "")})
+    env["resets"] = rl
+    env["sections"] = [{"name": s.name, "guard": s.guard, "state": s.state, "description": s.description}
+                       for s in spec.sections.values()]
+    env["scales"] = {k: _latex(v) for k, v in spec.scales.items()}
+    env["nparams"], env["rank"], env["count"] = len(spec.parameters), nd.rank, nd.count
+    env["groups"] = [{"latex": _latex(S(g.name)), "expr": _latex(g.expr), "value": f"{v:.6g}", "solves": g.solves}
+                     for g, v in zip(spec.groups, defaults_groups)]
+    ndl = []
+    for name, ndp in nd_phases.items():
+        n = ndp.M.rows
+        ndl.append({"name": name,
+                    "M": [(i + 1, j + 1, _latex(ndp.M[i, j])) for i in range(n) for j in range(i, n)],
+                    "h": [(i + 1, _latex(ndp.h[i])) for i in range(n)]})
+    env["nd_phases"] = ndl
+    return _TEMPLATES.get_template("equations.md.j2").render(**env)
+
+
+_FUNC_DEF = re.compile(r"^[A-Za-z_][\w \*]*?\b(\w+)\(([^()]*)\) \{$", re.M)
+
+
+def mark_unused_parameters(code: str) -> str:
+    """Add (void)name; for parameters a generated C function never reads.
+
+    CasADi's generated C leaves some work-array and memory arguments unused, which
+    -Wextra -Werror rejects; naming them as used keeps the code warning-free
+    without pragmas.
+    """
+    out, pos = [], 0
+    for m in _FUNC_DEF.finditer(code):
+        params = [a.strip() for a in m.group(2).split(",") if a.strip() and a.strip() != "void"]
+        names = [re.split(r"[\s\*]+", a)[-1] for a in params]
+        start = m.end()
+        depth, i = 1, start
+        while depth and i < len(code):
+            depth += {"{": 1, "}": -1}.get(code[i], 0)
+            i += 1
+        body = code[start:i]
+        unused = [n for n in names if not re.search(r"\b%s\b" % re.escape(n), body)]
+        out.append(code[pos:start])
+        if unused:
+            out.append("\n" + "".join(f"  (void){n};\n" for n in unused).rstrip("\n"))
+        pos = start
+    out.append(code[pos:])
+    return "".join(out)
+
+
+def render_model(spec: Spec) -> dict:
+    """All files of generated/<model>/ as {relative path: bytes}."""
+    phases, resets, nd, nd_phases, builder, section_phase = derive_model(spec)
+    p0 = [p.default for p in spec.parameters]
+    gvals = [float(v) for v in builder.functions["params_to_groups"](p0).full().ravel()]
+    files = {}
+    desc = _description(spec, phases, nd, builder, section_phase, gvals)
+    files["model.json"] = (json.dumps(desc, indent=1, sort_keys=True) + "\n").encode()
+    files["equations.md"] = _equations_md(spec, phases, resets, nd, nd_phases, gvals).encode()
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "functions.casadi")
+        ser = ca.FileSerializer(path)
+        for fname in sorted(builder.functions):
+            ser.pack(builder.functions[fname])
+        del ser
+        files["functions.casadi"] = Path(path).read_bytes()
+        cname = f"{spec.name}_functions"
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            cg = ca.CodeGenerator(cname + ".c", {"with_header": True})
+            for fname in sorted(builder.functions):
+                cg.add(builder.functions[fname])
+            cg.generate()
+            files[cname + ".c"] = mark_unused_parameters(Path(cname + ".c").read_text()).encode()
+            files[cname + ".h"] = Path(cname + ".h").read_bytes()
+        finally:
+            os.chdir(cwd)
+    hdr = _TEMPLATES.get_template("model.h.j2").render(
+        name=spec.name, NAME=spec.name.upper(), guard=f"{spec.name.upper()}_MODEL_H",
+        parameters=[{"name": p.name, "unit": p.unit, "description": p.description, "c_default": repr(p.default)}
+                    for p in spec.parameters],
+        phases=[{"name": n, "state": ph.state} for n, ph in phases.items()])
+    files[f"{spec.name}_model.h"] = hdr.encode()
+    manifest = {
+        "model": spec.name, "spec": f"modelgen/specs/{spec.path.name}", "spec_sha256": spec.sha256,
+        "generator": {"modelgen": GENERATOR_VERSION, "sympy": sp.__version__, "casadi": ca.__version__,
+                      "jinja2": jinja2.__version__},
+        "parameters": {p.name: {"unit": p.unit, "default": p.default} for p in spec.parameters},
+        "files": {k: hashlib.sha256(v).hexdigest() for k, v in sorted(files.items())},
+        "function_order": sorted(builder.functions),
+    }
+    files["manifest.json"] = (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode()
+    return files
+
+
+def write_model(model: str, out_root: Path = GENERATED, check: bool = False):
+    """Regenerate one model. With check=True nothing is written; returns the stale paths."""
+    spec = load_spec(spec_path(model))
+    files = render_model(spec)
+    out = Path(out_root) / model
+    stale = []
+    for rel, data in sorted(files.items()):
+        target = out / rel
+        if not target.exists() or target.read_bytes() != data:
+            stale.append(str(target))
+            if not check:
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(data)
+    if out.exists():
+        for extra in sorted(out.iterdir()):
+            if extra.name not in files and extra.is_file():
+                stale.append(str(extra))
+                if not check:
+                    extra.unlink()
+    return stale

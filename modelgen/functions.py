@@ -1,0 +1,273 @@
+"""Build the CasADi functions of a derived model and the hybrid description that names them.
+
+Every function takes (x, p): the state of one phase and the parameter vector in
+the order of the spec's [parameters]; the nondimensional ones take (xhat, groups).
+"""
+from __future__ import annotations
+
+import casadi as ca
+import sympy as sp
+
+from .mechanics import S
+from .to_casadi import SympyToCasadi
+
+
+class Builder:
+    def __init__(self, spec, phases, resets, nd, nd_phases):
+        self.spec, self.phases, self.resets, self.nd, self.nd_phases = spec, phases, resets, nd, nd_phases
+        self.p = ca.SX.sym("p", len(spec.parameters))
+        self.penv = {S(pp.name): self.p[i] for i, pp in enumerate(spec.parameters)}
+        self.functions: dict = {}
+        self.docs: dict = {}
+
+    def add(self, name, inputs, in_names, outputs, out_names, doc):
+        # the C symbol carries the model name so that several models link together
+        f = ca.Function(f"{self.spec.name}_{name}", inputs, outputs, in_names, out_names, {"cse": True})
+        self.functions[name] = f
+        self.docs[name] = doc
+        return f
+
+    # -- one phase ------------------------------------------------------------
+    def phase_env(self, ph):
+        x = ca.SX.sym("x", len(ph.state))
+        env = dict(self.penv)
+        for i, name in enumerate(ph.state):
+            env[S(name)] = x[i]
+        return x, env
+
+    def phase_core(self, ph, env):
+        """Accelerations, multipliers and a converter for expressions of this phase."""
+        conv = SympyToCasadi(env)
+        presc = ph.prescribed_subs
+
+        def c(e):
+            return conv(sp.sympify(e).xreplace(presc))
+
+        def cm(m):
+            return conv.matrix(sp.Matrix(m).xreplace(presc))
+
+        M = cm(ph.M)
+        h = cm(ph.h)
+        n = ph.n
+        pins = [k for k in ph.contacts if k.kind == "pin"]
+        lam = {}
+        if pins:
+            A = ca.vertcat(*[cm(k.A) for k in pins])
+            b = ca.vertcat(*[cm(k.bias) for k in pins])
+            kkt = ca.blockcat([[M, A.T], [A, ca.SX(A.shape[0], A.shape[0])]])
+            sol = ca.solve(kkt, ca.vertcat(-h, -b))
+            qdd = sol[:n]
+            for i, k in enumerate(pins):
+                lam[k.name] = sol[n + 2 * i: n + 2 * i + 2]
+        else:
+            qdd = ca.solve(M, -h)
+        for k in ph.contacts:
+            if k.kind == "massless_leg":
+                lam[k.name] = cm(k.leg_lambda)
+        # bind derived symbols so guards and torques can use them
+        for i, q in enumerate(ph.qdd):
+            conv.env[q] = qdd[i]
+        for k in ph.contacts:
+            nx, ny = k.normal
+            lx, ly = lam[k.name][0], lam[k.name][1]
+            conv.env[S(f"lambda_{k.name}_x")] = lx
+            conv.env[S(f"lambda_{k.name}_y")] = ly
+            conv.env[S(f"lambda_{k.name}_n")] = nx * lx + ny * ly
+            conv.env[S(f"lambda_{k.name}_t")] = -ny * lx + nx * ly
+        # base coordinates and velocities when the phase has its own coordinates
+        for bname, bexpr in ph.base.items():
+            if S(bname) not in conv.env:
+                conv.env[S(bname)] = c(bexpr)
+            if S(bname + "_dot") not in conv.env:
+                conv.env[S(bname + "_dot")] = c(ph.base_dot[bname])
+        return M, h, qdd, lam, c, cm
+
+    def build_phase(self, ph):
+        spec = self.spec
+        x, env = self.phase_env(ph)
+        M, h, qdd, lam, c, cm = self.phase_core(ph, env)
+        n = ph.n
+        qd = x[n:2 * n]
+        parts = [qd, qdd]
+        if ph.anchors:
+            parts.append(ca.SX(len(ph.anchors), 1))
+        if ph.clock is not None:
+            parts.append(c(ph.clock_rate))
+        xdot = ca.vertcat(*parts)
+        P = self.p
+        self.add(f"{ph.name}_rhs", [x, P], ["x", "p"], [xdot], ["xdot"], f"state derivative in phase {ph.name} (Eq 2.7)")
+        self.add(f"{ph.name}_mass_matrix", [x, P], ["x", "p"], [M], ["M"], f"mass matrix M(q) of phase {ph.name}")
+        self.add(f"{ph.name}_bias", [x, P], ["x", "p"], [h], ["h"], f"bias vector h(q, qdot, t) of phase {ph.name}")
+        if lam:
+            nt = []
+            for k in ph.contacts:
+                nt += [c(S(f"lambda_{k.name}_n")), c(S(f"lambda_{k.name}_t"))]
+            self.add(f"{ph.name}_contact_force", [x, P], ["x", "p"],
+                     [ca.vertcat(*[lam[k.name] for k in ph.contacts]), ca.vertcat(*nt)], ["lambda", "lambda_nt"],
+                     f"contact multipliers of phase {ph.name} (Eq 2.6; wall force on the robot is -lambda); "
+                     "lambda_nt: normal and tangential components")
+        self.add(f"{ph.name}_energy", [x, P], ["x", "p"], [c(ph.T + ph.V)], ["E"],
+                 f"total mechanical energy T + V in phase {ph.name}")
+        kin = []
+        for b in ph.bodies:
+            kin += [c(b["r"][0]), c(b["r"][1]), c(b["v"][0]), c(b["v"][1]), c(b["angle"]), c(b["omega"])]
+        self.add(f"{ph.name}_kinematics", [x, P], ["x", "p"], [ca.vertcat(*kin)], ["bodies"],
+                 "per body: x, y, vx, vy, angle, angular velocity (bodies in spec order)")
+        base = [c(S(k.name)) for k in spec.coordinates] + [c(S(k.name + "_dot")) for k in spec.coordinates]
+        self.add(f"{ph.name}_base", [x, P], ["x", "p"], [ca.vertcat(*base)], ["base"],
+                 "base coordinates and their velocities (the flight coordinates)")
+        if ph.torque:
+            tq = [c(ph.torque[j]) for j in spec.prescribed]
+            pw = [t * c(S(j + "_dot")) for t, j in zip(tq, spec.prescribed)]
+            self.add(f"{ph.name}_motor", [x, P], ["x", "p"], [ca.vertcat(*tq), ca.vertcat(*pw)], ["torque", "power"],
+                     "torque of each prescribed joint by inverse dynamics (Eq 3.18-3.21) and its power tau*phi_dot")
+        return x, c
+
+    def build_nondim(self, ph, ndp):
+        g = ca.SX.sym("groups", len(self.nd.groups))
+        xh = ca.SX.sym("xhat", len(ph.state))
+        env = {S(gr.name): g[i] for i, gr in enumerate(self.nd.groups)}
+        for i, sym in enumerate(ndp.hat_state):
+            env[sym] = xh[i]
+        conv = SympyToCasadi(env)
+        n = ph.n
+        M = conv.matrix(ndp.M)
+        h = conv.matrix(ndp.h)
+        pins = [cc for cc in ndp.contacts if cc[0] == "pin"]
+        lam = []
+        if pins:
+            A = ca.vertcat(*[conv.matrix(cc[1]) for cc in pins])
+            b = ca.vertcat(*[conv.matrix(cc[2]) for cc in pins])
+            kkt = ca.blockcat([[M, A.T], [A, ca.SX(A.shape[0], A.shape[0])]])
+            sol = ca.solve(kkt, ca.vertcat(-h, -b))
+            qdd = sol[:n]
+            lam.append(sol[n:])
+        else:
+            qdd = ca.solve(M, -h)
+        for cc in ndp.contacts:
+            if cc[0] == "leg":
+                lam.append(conv.matrix(cc[1]))
+        parts = [xh[n:2 * n], qdd]
+        if ph.anchors:
+            parts.append(ca.SX(len(ph.anchors), 1))
+        if ph.clock is not None:
+            parts.append(conv(ndp.clock_rate))
+        outs = [ca.vertcat(*parts)]
+        names = ["xhat_dot"]
+        if lam:
+            outs.append(ca.vertcat(*lam))
+            names.append("lambda_hat")
+        self.add(f"{ph.name}_rhs_nd", [xh, g], ["xhat", "groups"], outs, names,
+                 f"nondimensional state derivative d xhat / d that in phase {ph.name} (App A, B.18-B.24)")
+        conv_p = SympyToCasadi(dict(self.penv))
+        scale = ca.vertcat(*[conv_p(s) for s in ndp.state_scale])
+        self.add(f"{ph.name}_state_scale", [self.p], ["p"], [scale], ["scale"],
+                 f"x = scale * xhat in phase {ph.name}")
+
+    def build_guards(self, converters):
+        for gname, gd in self.spec.guards.items():
+            x, c = converters[gd.phase]
+            ph = self.phases[gd.phase]
+            expr = gd.expr
+            gval = c(expr)
+            self.add(f"guard_{gname}", [x, self.p], ["x", "p"], [gval], ["g"],
+                     f"guard {gname} in phase {gd.phase}: event when g crosses 0 "
+                     f"({'rising' if gd.direction > 0 else 'falling' if gd.direction < 0 else 'either way'})")
+            self.add(f"guard_{gname}_jac", [x, self.p], ["x", "p"], [ca.jacobian(gval, x)], ["dg_dx"],
+                     f"Jacobian of guard {gname} (for saltation matrices)")
+
+    def build_resets(self):
+        for gname, rm in self.resets.items():
+            src = self.phases[rm.source]
+            x, env = self.phase_env(src)
+            conv = SympyToCasadi(env)
+            xp = conv.matrix(rm.state_map.xreplace(src.prescribed_subs))
+            self.add(f"reset_{gname}", [x, self.p], ["x", "p"], [xp], ["x_plus"],
+                     f"reset at guard {gname}: {rm.kind} from {rm.source} to {rm.target}")
+            self.add(f"reset_{gname}_jac", [x, self.p], ["x", "p"], [ca.jacobian(xp, x)], ["dxplus_dx"],
+                     f"Jacobian of reset {gname} (for saltation matrices)")
+
+    def build_sections(self):
+        spec = self.spec
+        out = {}
+        for sname, sec in spec.sections.items():
+            gd = spec.guards[sec.guard]
+            phname = gd.next if gd.next else gd.phase
+            ph = self.phases[phname]
+            s = ca.SX.sym("s", len(sec.state))
+            env = dict(self.penv)
+            for i, nm in enumerate(sec.state):
+                env[S(nm)] = s[i]
+            conv = SympyToCasadi(env)
+            fixed = {k: conv(v) for k, v in sec.fixed.items()}
+            comps = []
+            pending_vel = []
+            for i, nm in enumerate(ph.state):
+                if nm in sec.state:
+                    comps.append(s[sec.state.index(nm)])
+                elif nm in fixed:
+                    comps.append(fixed[nm])
+                elif ph.clock is not None and nm == ph.clock.name and sec.clock_value is not None:
+                    comps.append(conv(sec.clock_value))
+                elif nm in [q.name for q in ph.qd]:
+                    pending_vel.append(i)
+                    comps.append(None)
+                else:
+                    comps.append(ca.SX(0))  # y-like coordinates that the dynamics do not depend on
+            if pending_vel:
+                # velocities from base velocities given by the section: J(q) qdot = base_dot
+                for i, nm in enumerate(ph.state):
+                    if comps[i] is not None:
+                        env[S(nm)] = comps[i]
+                conv2 = SympyToCasadi(env)
+                J = conv2.matrix(sp.Matrix([ph.base[k.name] for k in spec.coordinates]).jacobian(ph.q))
+                bd = []
+                for k in spec.coordinates:
+                    nm = k.name + "_dot"
+                    if nm not in sec.state and nm not in fixed:
+                        raise ValueError(f"{spec.path.name}: sections.{sname}: needs {nm} or the phase velocities")
+                    bd.append(s[sec.state.index(nm)] if nm in sec.state else fixed[nm])
+                qd = ca.solve(J, ca.vertcat(*bd))
+                for j, i in enumerate(pending_vel):
+                    comps[i] = qd[j]
+            xs = ca.vertcat(*comps)
+            self.add(f"section_{sname}_to_state", [s, self.p], ["s", "p"], [xs], ["x"],
+                     f"full {phname} state of a point of section {sname}")
+            x, env2 = self.phase_env(ph)
+            _M, _h, _q, _l, c, _cm = self.phase_core(ph, env2)
+            back = [c(S(nm)) for nm in sec.state]
+            self.add(f"section_{sname}_from_state", [x, self.p], ["x", "p"], [ca.vertcat(*back)], ["s"],
+                     f"coordinates of section {sname} of a {phname} state")
+            out[sname] = phname
+        return out
+
+    def build_groups(self):
+        nd = self.nd
+        conv = SympyToCasadi(dict(self.penv))
+        gvals = ca.vertcat(*[conv(g.expr) for g in nd.groups])
+        self.add("params_to_groups", [self.p], ["p"], [gvals], ["groups"], "nondimensional groups of a parameter vector")
+        gs = ca.SX.sym("groups", len(nd.groups))
+        env = dict(self.penv)
+        for i, sym in enumerate(nd.group_symbols):
+            env[sym] = gs[i]
+        conv2 = SympyToCasadi(env)
+        comps = []
+        for pp in self.spec.parameters:
+            sym = S(pp.name)
+            comps.append(conv2(nd.solution[sym]) if sym in nd.solution else self.penv[sym])
+        self.add("groups_to_params", [gs, self.p], ["groups", "p"], [ca.vertcat(*comps)], ["p_new"],
+                 "parameters with the given groups, keeping the unsolved (base) parameters of p")
+        sc = [conv(self.nd.scales[k]) for k in ("length", "time", "mass")]
+        self.add("scales", [self.p], ["p"], [ca.vertcat(*sc)], ["length_time_mass"], "characteristic length, time, mass")
+
+    def build_all(self):
+        converters = {}
+        for name, ph in self.phases.items():
+            converters[name] = self.build_phase(ph)
+        for name, ph in self.phases.items():
+            self.build_nondim(ph, self.nd_phases[name])
+        self.build_guards(converters)
+        self.build_resets()
+        section_phase = self.build_sections()
+        self.build_groups()
+        return section_phase

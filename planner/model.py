@@ -1,0 +1,128 @@
+"""Load a generated model (generated/<model>/) and handle its parameters.
+
+planner never imports sympy: everything here comes from model.json and the
+serialized CasADi functions that modelgen emitted.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+GENERATED = Path(__file__).resolve().parent.parent / "generated"
+
+
+class ModelError(ValueError):
+    """A problem with a model or its parameters; the message is one line."""
+
+
+def available_models():
+    return sorted(p.name for p in GENERATED.iterdir() if (p / "model.json").exists()) if GENERATED.exists() else []
+
+
+_ANGLE_RE = re.compile(r"^\s*([-+0-9.eE]+)\s*deg\s*$")
+
+
+def parse_value(name: str, text) -> float:
+    """'0.3' -> 0.3, '30deg' -> 0.5236 (radians); NaN and inf are rejected."""
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
+        v = float(text)
+    else:
+        m = _ANGLE_RE.match(str(text))
+        try:
+            v = math.radians(float(m.group(1))) if m else float(str(text).strip())
+        except ValueError:
+            raise ModelError(f"--set {name}: '{text}' is not a number (SI units; angles also as 30deg)") from None
+    if not math.isfinite(v):
+        raise ModelError(f"--set {name}: value must be finite, got {text}")
+    return v
+
+
+@dataclass
+class Model:
+    name: str
+    desc: dict
+    functions: dict
+    path: Path
+    params: np.ndarray = field(default=None)
+
+    # -- parameters -------------------------------------------------------------
+    @property
+    def param_names(self):
+        return [p["name"] for p in self.desc["parameters"]]
+
+    @property
+    def group_names(self):
+        return [g["name"] for g in self.desc["groups"]]
+
+    def default_params(self):
+        return np.array([p["default"] for p in self.desc["parameters"]], dtype=float)
+
+    def param_index(self, name):
+        return self.param_names.index(name)
+
+    def groups(self, p=None):
+        p = self.params if p is None else p
+        return np.asarray(self.functions["params_to_groups"](p)).ravel()
+
+    def with_params(self, settings: dict | None = None, base=None):
+        """Parameter vector with settings applied: names of parameters or of groups.
+
+        A group is set by changing the parameter it replaces (its 'solves'),
+        keeping the other groups and the base parameters fixed.
+        """
+        p = (self.default_params() if base is None else np.array(base, dtype=float)).copy()
+        settings = dict(settings or {})
+        valid = self.param_names + [g for g in self.group_names if g not in self.param_names]
+        for name in settings:
+            if name not in self.param_names and name not in self.group_names:
+                raise ModelError(f"unknown parameter '{name}' for model {self.name} (valid: {', '.join(valid)})")
+        for name, val in settings.items():
+            if name in self.param_names:
+                p[self.param_index(name)] = parse_value(name, val)
+        group_set = {n: v for n, v in settings.items() if n in self.group_names and n not in self.param_names}
+        if group_set:
+            g = self.groups(p)
+            for name, val in group_set.items():
+                g[self.group_names.index(name)] = parse_value(name, val)
+            p = np.asarray(self.functions["groups_to_params"](g, p)).ravel()
+        if not np.all(np.isfinite(p)):
+            bad = [n for n, v in zip(self.param_names, p) if not math.isfinite(v)]
+            raise ModelError(f"parameters {', '.join(bad)} of model {self.name} are not finite")
+        return p
+
+    def f(self, name):
+        try:
+            return self.functions[name]
+        except KeyError:
+            raise ModelError(f"model {self.name} has no function '{name}'") from None
+
+    def phase_state(self, phase):
+        return self.desc["phases"][phase]["state"]
+
+
+@lru_cache(maxsize=None)
+def _load(name: str):
+    path = GENERATED / name
+    if not (path / "model.json").exists():
+        raise ModelError(f"unknown model '{name}' (available: {', '.join(available_models()) or 'none; run climb derive --all'})")
+    desc = json.loads((path / "model.json").read_text())
+    order = json.loads((path / "manifest.json").read_text())["function_order"]
+    des = ca.FileDeserializer(str(path / "functions.casadi"))
+    funcs = {}
+    for key in order:
+        funcs[key] = des.unpack()
+    return desc, funcs, path
+
+
+def load_model(name: str) -> Model:
+    desc, funcs, path = _load(name)
+    m = Model(name, desc, funcs, path)
+    m.params = m.default_params()
+    return m
