@@ -1,0 +1,141 @@
+"""Shared fixtures and small numerical helpers of the model-pipeline tests.
+
+The helpers here are deliberately independent of modelgen's internals: they only
+evaluate emitted CasADi functions and integrate them with scipy.  ``pytest --full``
+turns on the slower variants (more random points, longer horizons).
+"""
+from __future__ import annotations
+
+import sys
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+MODELS = ("dsac", "parkourbot", "slip_hopper", "dtar")
+
+
+def pytest_addoption(parser):
+    parser.addoption("--full", action="store_true", default=False,
+                     help="run the slow variants of the model-pipeline tests")
+
+
+@pytest.fixture(scope="session")
+def full(request):
+    return bool(request.config.getoption("--full"))
+
+
+# -- generated models (planner side: no sympy) ----------------------------------------
+@lru_cache(maxsize=None)
+def model(name):
+    from planner.model import load_model
+    return load_model(name)
+
+
+@pytest.fixture(scope="session")
+def dsac():
+    return model("dsac")
+
+
+@pytest.fixture(scope="session")
+def parkourbot():
+    return model("parkourbot")
+
+
+@pytest.fixture(scope="session")
+def slip():
+    return model("slip_hopper")
+
+
+@pytest.fixture(scope="session")
+def dtar():
+    return model("dtar")
+
+
+# -- symbolic side (modelgen) ------------------------------------------------------------
+@lru_cache(maxsize=None)
+def spec(name):
+    from modelgen.spec import load_spec, spec_path
+    return load_spec(spec_path(name))
+
+
+@lru_cache(maxsize=None)
+def derived(name):
+    """(phases, resets) of modelgen.mechanics.derive for a model spec."""
+    from modelgen.mechanics import derive
+    return derive(spec(name))
+
+
+# -- numerics ----------------------------------------------------------------------------
+def ev(f, *args):
+    """Evaluate a CasADi function; one output -> 1-D array, several -> tuple of 1-D arrays."""
+    out = f(*[np.asarray(a, dtype=float) for a in args])
+    if isinstance(out, (list, tuple)):
+        return tuple(np.asarray(o.full() if hasattr(o, "full") else o, dtype=float).ravel(order="F") for o in out)
+    return np.asarray(out.full() if hasattr(out, "full") else out, dtype=float).ravel(order="F")
+
+
+def evm(f, *args):
+    """Evaluate a CasADi function with one matrix output as a 2-D array."""
+    out = f(*[np.asarray(a, dtype=float) for a in args])
+    return np.array(out.full() if hasattr(out, "full") else out, dtype=float)
+
+
+def params(m, **kw):
+    """Parameter vector of a model with some parameters set by name (SI values)."""
+    p = m.default_params().copy()
+    for k, v in kw.items():
+        p[m.param_index(k)] = v
+    return p
+
+
+def integrate(m, fname, x0, p, t_end, t_eval=None, extra=None, rtol=1e-11, atol=1e-13):
+    """Integrate xdot = fname(x, p) with scipy (DOP853); `extra(x) -> array` adds quadratures."""
+    from scipy.integrate import solve_ivp
+    f = m.functions[fname]
+    n = len(x0)
+
+    def rhs(_t, z):
+        xd = ev(f, z[:n], p)
+        if extra is None:
+            return xd
+        return np.concatenate([xd, np.atleast_1d(extra(z[:n]))])
+
+    z0 = np.asarray(x0, dtype=float)
+    if extra is not None:
+        z0 = np.concatenate([z0, np.zeros(len(np.atleast_1d(extra(z0))))])
+    sol = solve_ivp(rhs, (0.0, t_end), z0, method="DOP853", rtol=rtol, atol=atol,
+                    t_eval=t_eval, dense_output=True)
+    assert sol.success, sol.message
+    return sol
+
+
+def body_kinematics(m, phase, x, p):
+    """Per body dicts r, v, angle, omega from <phase>_kinematics."""
+    k = ev(m.functions[f"{phase}_kinematics"], x, p).reshape(-1, 6)
+    return [{"r": row[0:2], "v": row[2:4], "angle": row[4], "omega": row[5]} for row in k]
+
+
+def cross2(a, b):
+    return a[0] * b[1] - a[1] * b[0]
+
+
+def dsac_masses(m, p):
+    """(masses, inertias) of the DSAC bodies [leg, body], read from the parameter vector."""
+    ix = m.param_index
+    return (np.array([p[ix("m1")], p[ix("m2")]]), np.array([p[ix("I1")], p[ix("I2")]]))
+
+
+def angular_momentum(kin, masses, inertias, point):
+    """H about a fixed point (world frame): sum r x m v + I omega (Eq 3.5)."""
+    return sum(cross2(b["r"] - point, mm * b["v"]) + ii * b["omega"]
+               for b, mm, ii in zip(kin, masses, inertias))
+
+
+def rng(seed=0):
+    return np.random.default_rng(seed)
