@@ -81,10 +81,13 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
             "contacts": [{"name": c.name, "kind": c.kind, "normal": list(c.normal)} for c in ph.contacts],
             "prescribed": list(spec.prescribed), "description": sp_ph.description,
             "clock_index": ph.state.index(spec.clock["name"]) if spec.clock else None,
+            "timeout_outcome": sp_ph.timeout_outcome,
+            "max_duration": None if sp_ph.max_duration is None else str(sp_ph.max_duration),
         }
     for gname, gd in spec.guards.items():
         desc["guards"][gname] = {"phase": gd.phase, "direction": gd.direction, "next": gd.next, "reset": gd.reset,
-                                 "outcome": gd.outcome, "expr": str(gd.expr), "description": gd.description}
+                                 "outcome": gd.outcome, "expr": str(gd.expr), "description": gd.description,
+                                 "at_entry": gd.at_entry}
     for gname, gd in spec.guards.items():
         if gd.outcome is None:
             rs = spec.resets[gd.reset]

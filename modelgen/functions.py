@@ -121,6 +121,10 @@ class Builder:
             pw = [t * c(S(j + "_dot")) for t, j in zip(tq, spec.prescribed)]
             self.add(f"{ph.name}_motor", [x, P], ["x", "p"], [ca.vertcat(*tq), ca.vertcat(*pw)], ["torque", "power"],
                      "torque of each prescribed joint by inverse dynamics (Eq 3.18-3.21) and its power tau*phi_dot")
+        md = spec.phases[ph.name].max_duration
+        if md is not None:
+            self.add(f"{ph.name}_max_duration", [P], ["p"], [SympyToCasadi(dict(self.penv))(md)], ["T_max"],
+                     f"longest duration of phase {ph.name} before its timeout outcome")
         return x, c
 
     def build_nondim(self, ph, ndp):

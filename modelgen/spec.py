@@ -79,6 +79,8 @@ class Phase:
     anchors: list              # list[Coordinate]: constant during the phase, set by resets
     embedding: dict            # base coordinate name -> expr of phase coordinates and anchors
     description: str = ""
+    timeout_outcome: str = ""  # outcome when no guard fires within max_duration
+    max_duration: object = None  # sympy expr of parameters (seconds)
 
 
 @dataclass
@@ -91,6 +93,7 @@ class Guard:
     reset: str | None
     outcome: str | None
     description: str = ""
+    at_entry: str | None = None  # outcome when the guard is already past zero as its phase begins
 
 
 @dataclass
@@ -369,7 +372,10 @@ def load_spec(path) -> Spec:
                         r.declare(ckey, cname + "_dot", tuple(a - b for a, b in zip(dim, time_dim)))
                 out.append(Coordinate(cname, cd["unit"], dim, cd.get("description", "")))
         phases[phname] = Phase(phname, list(phd.get("contacts", [])), pcoords or list(coords), anchors, {},
-                               phd.get("description", ""))
+                               phd.get("description", ""), phd.get("timeout_outcome", f"no_event_in_{phname}"))
+        if "max_duration" in phd:
+            phases[phname].max_duration = r.expr(key + ".max_duration", phd["max_duration"],
+                                                 allowed={pp.name: pp for pp in params}, unit=time_dim)
         if "coordinates" in phd and "embedding" not in phd:
             r.fail(key, "a phase with its own coordinates needs an 'embedding' of the base coordinates")
         if "embedding" in phd:
@@ -503,7 +509,8 @@ def load_spec(path) -> Spec:
             r.fail(key, "a guard has either an 'outcome' or a 'next' phase, not both")
         ex = r.expr(key + ".expr", gd.get("expr"))
         r.dim_of(key + ".expr", ex)
-        guards[gname] = Guard(gname, ph, ex, int(direction), nxt, reset, outcome, gd.get("description", ""))
+        guards[gname] = Guard(gname, ph, ex, int(direction), nxt, reset, outcome, gd.get("description", ""),
+                              gd.get("at_entry"))
 
     sections = {}
     for sname, sd in r.table("sections", raw.get("sections")).items():

@@ -122,6 +122,27 @@ int dsac_flight_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define dsac_flight_mass_matrix_SZ_RES 1
 #define dsac_flight_mass_matrix_SZ_IW 0
 #define dsac_flight_mass_matrix_SZ_W 0
+int dsac_flight_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_max_duration_alloc_mem(void);
+int dsac_flight_max_duration_init_mem(int mem);
+void dsac_flight_max_duration_free_mem(int mem);
+int dsac_flight_max_duration_checkout(void);
+void dsac_flight_max_duration_release(int mem);
+void dsac_flight_max_duration_incref(void);
+void dsac_flight_max_duration_decref(void);
+casadi_int dsac_flight_max_duration_n_in(void);
+casadi_int dsac_flight_max_duration_n_out(void);
+casadi_real dsac_flight_max_duration_default_in(casadi_int i);
+const char* dsac_flight_max_duration_name_in(casadi_int i);
+const char* dsac_flight_max_duration_name_out(casadi_int i);
+const casadi_int* dsac_flight_max_duration_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_max_duration_sparsity_out(casadi_int i);
+int dsac_flight_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_max_duration_SZ_ARG 1
+#define dsac_flight_max_duration_SZ_RES 1
+#define dsac_flight_max_duration_SZ_IW 0
+#define dsac_flight_max_duration_SZ_W 0
 int dsac_flight_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_flight_motor_alloc_mem(void);
 int dsac_flight_motor_init_mem(int mem);
@@ -773,6 +794,27 @@ int dsac_stance_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define dsac_stance_mass_matrix_SZ_RES 1
 #define dsac_stance_mass_matrix_SZ_IW 0
 #define dsac_stance_mass_matrix_SZ_W 0
+int dsac_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_stance_max_duration_alloc_mem(void);
+int dsac_stance_max_duration_init_mem(int mem);
+void dsac_stance_max_duration_free_mem(int mem);
+int dsac_stance_max_duration_checkout(void);
+void dsac_stance_max_duration_release(int mem);
+void dsac_stance_max_duration_incref(void);
+void dsac_stance_max_duration_decref(void);
+casadi_int dsac_stance_max_duration_n_in(void);
+casadi_int dsac_stance_max_duration_n_out(void);
+casadi_real dsac_stance_max_duration_default_in(casadi_int i);
+const char* dsac_stance_max_duration_name_in(casadi_int i);
+const char* dsac_stance_max_duration_name_out(casadi_int i);
+const casadi_int* dsac_stance_max_duration_sparsity_in(casadi_int i);
+const casadi_int* dsac_stance_max_duration_sparsity_out(casadi_int i);
+int dsac_stance_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_stance_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_stance_max_duration_SZ_ARG 1
+#define dsac_stance_max_duration_SZ_RES 1
+#define dsac_stance_max_duration_SZ_IW 0
+#define dsac_stance_max_duration_SZ_W 0
 int dsac_stance_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_stance_motor_alloc_mem(void);
 int dsac_stance_motor_init_mem(int mem);

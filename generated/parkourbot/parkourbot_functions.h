@@ -122,6 +122,27 @@ int parkourbot_flight_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define parkourbot_flight_mass_matrix_SZ_RES 1
 #define parkourbot_flight_mass_matrix_SZ_IW 0
 #define parkourbot_flight_mass_matrix_SZ_W 0
+int parkourbot_flight_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_flight_max_duration_alloc_mem(void);
+int parkourbot_flight_max_duration_init_mem(int mem);
+void parkourbot_flight_max_duration_free_mem(int mem);
+int parkourbot_flight_max_duration_checkout(void);
+void parkourbot_flight_max_duration_release(int mem);
+void parkourbot_flight_max_duration_incref(void);
+void parkourbot_flight_max_duration_decref(void);
+casadi_int parkourbot_flight_max_duration_n_in(void);
+casadi_int parkourbot_flight_max_duration_n_out(void);
+casadi_real parkourbot_flight_max_duration_default_in(casadi_int i);
+const char* parkourbot_flight_max_duration_name_in(casadi_int i);
+const char* parkourbot_flight_max_duration_name_out(casadi_int i);
+const casadi_int* parkourbot_flight_max_duration_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_flight_max_duration_sparsity_out(casadi_int i);
+int parkourbot_flight_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_flight_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_flight_max_duration_SZ_ARG 1
+#define parkourbot_flight_max_duration_SZ_RES 1
+#define parkourbot_flight_max_duration_SZ_IW 0
+#define parkourbot_flight_max_duration_SZ_W 0
 int parkourbot_flight_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_flight_rhs_alloc_mem(void);
 int parkourbot_flight_rhs_init_mem(int mem);
@@ -668,6 +689,27 @@ int parkourbot_stance_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define parkourbot_stance_mass_matrix_SZ_RES 1
 #define parkourbot_stance_mass_matrix_SZ_IW 0
 #define parkourbot_stance_mass_matrix_SZ_W 0
+int parkourbot_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_max_duration_alloc_mem(void);
+int parkourbot_stance_max_duration_init_mem(int mem);
+void parkourbot_stance_max_duration_free_mem(int mem);
+int parkourbot_stance_max_duration_checkout(void);
+void parkourbot_stance_max_duration_release(int mem);
+void parkourbot_stance_max_duration_incref(void);
+void parkourbot_stance_max_duration_decref(void);
+casadi_int parkourbot_stance_max_duration_n_in(void);
+casadi_int parkourbot_stance_max_duration_n_out(void);
+casadi_real parkourbot_stance_max_duration_default_in(casadi_int i);
+const char* parkourbot_stance_max_duration_name_in(casadi_int i);
+const char* parkourbot_stance_max_duration_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_max_duration_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_max_duration_sparsity_out(casadi_int i);
+int parkourbot_stance_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_max_duration_SZ_ARG 1
+#define parkourbot_stance_max_duration_SZ_RES 1
+#define parkourbot_stance_max_duration_SZ_IW 0
+#define parkourbot_stance_max_duration_SZ_W 0
 int parkourbot_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_stance_rhs_alloc_mem(void);
 int parkourbot_stance_rhs_init_mem(int mem);

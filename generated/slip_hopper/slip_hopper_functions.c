@@ -61,6 +61,8 @@ extern "C" {
 #define casadi_f35 CASADI_PREFIX(f35)
 #define casadi_f36 CASADI_PREFIX(f36)
 #define casadi_f37 CASADI_PREFIX(f37)
+#define casadi_f38 CASADI_PREFIX(f38)
+#define casadi_f39 CASADI_PREFIX(f39)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
@@ -655,8 +657,109 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_mass_matrix_work_bytes(casadi_int *s
   return 0;
 }
 
-/* slip_hopper_flight_rhs:(x[4],p[7])->(xdot[4]) */
+/* slip_hopper_flight_max_duration:(p[7])->(T_max) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=40.;
+  a1=arg[0]? arg[0][1] : 0;
+  a2=arg[0]? arg[0][3] : 0;
+  a1=(a1/a2);
+  a1=sqrt(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_flight_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f5(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_flight_max_duration_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_flight_max_duration_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_flight_max_duration_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_flight_max_duration_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_flight_max_duration_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_flight_max_duration_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_flight_max_duration_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_flight_max_duration_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_flight_max_duration_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_flight_max_duration_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_max_duration_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_max_duration_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "T_max";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_max_duration_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_max_duration_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_flight_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_flight_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* slip_hopper_flight_rhs:(x[4],p[7])->(xdot[4]) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -674,7 +777,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_rhs_alloc_mem(void) {
@@ -761,7 +864,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_rhs_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_flight_rhs_nd:(xhat[4],groups[4])->(xhat_dot[4]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -778,7 +881,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_rhs_nd_alloc_mem(void) {
@@ -865,7 +968,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_rhs_nd_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_flight_state_scale:(p[7])->(scale[4]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -883,7 +986,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_state_scale_alloc_mem(void) {
@@ -968,7 +1071,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_state_scale_work_bytes(casadi_int *s
 }
 
 /* slip_hopper_groups_to_params:(groups[4],p[7])->(p_new[7]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -998,7 +1101,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_groups_to_params(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_groups_to_params_alloc_mem(void) {
@@ -1085,7 +1188,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_groups_to_params_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_guard_apex:(x[4],p[7])->(g) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1096,7 +1199,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_apex(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_apex_alloc_mem(void) {
@@ -1183,7 +1286,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_apex_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_guard_apex_jac:(x[4],p[7])->(dg_dx[1x4,1nz]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1195,7 +1298,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_apex_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_apex_jac_alloc_mem(void) {
@@ -1282,7 +1385,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_apex_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* slip_hopper_guard_fall:(x[6],p[7])->(g) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1295,7 +1398,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_fall(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_fall_alloc_mem(void) {
@@ -1382,7 +1485,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_fall_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_guard_fall_jac:(x[6],p[7])->(dg_dx[1x6,1nz]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1395,7 +1498,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_fall_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_fall_jac_alloc_mem(void) {
@@ -1482,7 +1585,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_fall_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* slip_hopper_guard_liftoff:(x[6],p[7])->(g) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1495,7 +1598,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_liftoff_alloc_mem(void) {
@@ -1582,7 +1685,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_liftoff_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_guard_liftoff_jac:(x[6],p[7])->(dg_dx[1x6,1nz]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1594,7 +1697,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_liftoff_jac_alloc_mem(void) {
@@ -1681,7 +1784,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_liftoff_jac_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_guard_stumble:(x[6],p[7])->(g) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1694,7 +1797,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_stumble(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_stumble_alloc_mem(void) {
@@ -1781,7 +1884,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_stumble_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_guard_stumble_jac:(x[6],p[7])->(dg_dx[1x6,1nz]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1793,7 +1896,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_stumble_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_stumble_jac_alloc_mem(void) {
@@ -1880,7 +1983,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_stumble_jac_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_guard_touchdown:(x[4],p[7])->(g) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1898,7 +2001,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_touchdown_alloc_mem(void) {
@@ -1985,7 +2088,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_touchdown_work_bytes(casadi_int *sz_a
 }
 
 /* slip_hopper_guard_touchdown_jac:(x[4],p[7])->(dg_dx[1x4,1nz]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1997,7 +2100,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_touchdown_jac_alloc_mem(void) {
@@ -2084,7 +2187,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_touchdown_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_params_to_groups:(p[7])->(groups[4]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2111,7 +2214,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_params_to_groups_alloc_mem(void) {
@@ -2196,7 +2299,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_params_to_groups_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_reset_apex:(x[4],p[7])->(x_plus[4]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2213,7 +2316,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_apex(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_apex_alloc_mem(void) {
@@ -2300,7 +2403,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_reset_apex_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_reset_apex_jac:(x[4],p[7])->(dxplus_dx[4x4,4nz]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2315,7 +2418,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_apex_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_apex_jac_alloc_mem(void) {
@@ -2402,7 +2505,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_reset_apex_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* slip_hopper_reset_liftoff:(x[6],p[7])->(x_plus[4]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2434,7 +2537,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_liftoff_alloc_mem(void) {
@@ -2521,7 +2624,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_reset_liftoff_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_reset_liftoff_jac:(x[6],p[7])->(dxplus_dx[4x6,14nz]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2565,7 +2668,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_liftoff_jac_alloc_mem(void) {
@@ -2652,7 +2755,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_reset_liftoff_jac_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_reset_touchdown:(x[4],p[7])->(x_plus[6]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2685,7 +2788,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_touchdown_alloc_mem(void) {
@@ -2772,7 +2875,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_reset_touchdown_work_bytes(casadi_int *sz_a
 }
 
 /* slip_hopper_reset_touchdown_jac:(x[4],p[7])->(dxplus_dx[6x4,5nz]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2794,7 +2897,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_touchdown_jac_alloc_mem(void) {
@@ -2881,7 +2984,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_reset_touchdown_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_scales:(p[7])->(length_time_mass[3]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2898,7 +3001,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_scales_alloc_mem(void) {
@@ -2983,7 +3086,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_scales_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* slip_hopper_section_apex_from_state:(x[4],p[7])->(s) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2994,7 +3097,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_from_state_alloc_mem(void) {
@@ -3081,7 +3184,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_from_state_work_bytes(casadi_i
 }
 
 /* slip_hopper_section_apex_to_state:(s,p[7])->(x[4]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3108,7 +3211,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_to_state_alloc_mem(void) {
@@ -3195,7 +3298,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_to_state_work_bytes(casadi_int
 }
 
 /* slip_hopper_stance_base:(x[6],p[7])->(base[4]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3227,7 +3330,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_base_alloc_mem(void) {
@@ -3314,7 +3417,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_base_work_bytes(casadi_int *sz_arg, 
 }
 
 /* slip_hopper_stance_bias:(x[6],p[7])->(h[2]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3353,7 +3456,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_bias_alloc_mem(void) {
@@ -3440,7 +3543,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_bias_work_bytes(casadi_int *sz_arg, 
 }
 
 /* slip_hopper_stance_contact_force:(x[6],p[7])->(lambda[2],lambda_nt[2]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3468,7 +3571,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_contact_force_alloc_mem(void) {
@@ -3557,7 +3660,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_contact_force_work_bytes(casadi_int 
 }
 
 /* slip_hopper_stance_energy:(x[6],p[7])->(E) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3601,7 +3704,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_energy_alloc_mem(void) {
@@ -3688,7 +3791,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_energy_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_stance_kinematics:(x[6],p[7])->(bodies[6]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3723,7 +3826,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_kinematics_alloc_mem(void) {
@@ -3810,7 +3913,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_kinematics_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_stance_mass_matrix:(x[6],p[7])->(M[2x2]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3828,7 +3931,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_mass_matrix_alloc_mem(void) {
@@ -3914,8 +4017,109 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_mass_matrix_work_bytes(casadi_int *s
   return 0;
 }
 
+/* slip_hopper_stance_max_duration:(p[7])->(T_max) */
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=40.;
+  a1=arg[0]? arg[0][1] : 0;
+  a2=arg[0]? arg[0][3] : 0;
+  a1=(a1/a2);
+  a1=sqrt(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f36(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_max_duration_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_max_duration_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_stance_max_duration_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_max_duration_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_stance_max_duration_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_stance_max_duration_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_stance_max_duration_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_stance_max_duration_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_stance_max_duration_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_stance_max_duration_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_max_duration_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_max_duration_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "T_max";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_max_duration_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_max_duration_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* slip_hopper_stance_rhs:(x[6],p[7])->(xdot[6x1,4nz]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3962,7 +4166,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_alloc_mem(void) {
@@ -4049,7 +4253,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_stance_rhs_nd:(xhat[6],groups[4])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4093,7 +4297,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_nd_alloc_mem(void) {
@@ -4182,7 +4386,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_nd_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_stance_state_scale:(p[7])->(scale[6]) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4204,7 +4408,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_state_scale_alloc_mem(void) {

@@ -122,6 +122,27 @@ int slip_hopper_flight_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define slip_hopper_flight_mass_matrix_SZ_RES 1
 #define slip_hopper_flight_mass_matrix_SZ_IW 0
 #define slip_hopper_flight_mass_matrix_SZ_W 0
+int slip_hopper_flight_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int slip_hopper_flight_max_duration_alloc_mem(void);
+int slip_hopper_flight_max_duration_init_mem(int mem);
+void slip_hopper_flight_max_duration_free_mem(int mem);
+int slip_hopper_flight_max_duration_checkout(void);
+void slip_hopper_flight_max_duration_release(int mem);
+void slip_hopper_flight_max_duration_incref(void);
+void slip_hopper_flight_max_duration_decref(void);
+casadi_int slip_hopper_flight_max_duration_n_in(void);
+casadi_int slip_hopper_flight_max_duration_n_out(void);
+casadi_real slip_hopper_flight_max_duration_default_in(casadi_int i);
+const char* slip_hopper_flight_max_duration_name_in(casadi_int i);
+const char* slip_hopper_flight_max_duration_name_out(casadi_int i);
+const casadi_int* slip_hopper_flight_max_duration_sparsity_in(casadi_int i);
+const casadi_int* slip_hopper_flight_max_duration_sparsity_out(casadi_int i);
+int slip_hopper_flight_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int slip_hopper_flight_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define slip_hopper_flight_max_duration_SZ_ARG 1
+#define slip_hopper_flight_max_duration_SZ_RES 1
+#define slip_hopper_flight_max_duration_SZ_IW 0
+#define slip_hopper_flight_max_duration_SZ_W 0
 int slip_hopper_flight_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int slip_hopper_flight_rhs_alloc_mem(void);
 int slip_hopper_flight_rhs_init_mem(int mem);
@@ -752,6 +773,27 @@ int slip_hopper_stance_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define slip_hopper_stance_mass_matrix_SZ_RES 1
 #define slip_hopper_stance_mass_matrix_SZ_IW 0
 #define slip_hopper_stance_mass_matrix_SZ_W 0
+int slip_hopper_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int slip_hopper_stance_max_duration_alloc_mem(void);
+int slip_hopper_stance_max_duration_init_mem(int mem);
+void slip_hopper_stance_max_duration_free_mem(int mem);
+int slip_hopper_stance_max_duration_checkout(void);
+void slip_hopper_stance_max_duration_release(int mem);
+void slip_hopper_stance_max_duration_incref(void);
+void slip_hopper_stance_max_duration_decref(void);
+casadi_int slip_hopper_stance_max_duration_n_in(void);
+casadi_int slip_hopper_stance_max_duration_n_out(void);
+casadi_real slip_hopper_stance_max_duration_default_in(casadi_int i);
+const char* slip_hopper_stance_max_duration_name_in(casadi_int i);
+const char* slip_hopper_stance_max_duration_name_out(casadi_int i);
+const casadi_int* slip_hopper_stance_max_duration_sparsity_in(casadi_int i);
+const casadi_int* slip_hopper_stance_max_duration_sparsity_out(casadi_int i);
+int slip_hopper_stance_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int slip_hopper_stance_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define slip_hopper_stance_max_duration_SZ_ARG 1
+#define slip_hopper_stance_max_duration_SZ_RES 1
+#define slip_hopper_stance_max_duration_SZ_IW 0
+#define slip_hopper_stance_max_duration_SZ_W 0
 int slip_hopper_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int slip_hopper_stance_rhs_alloc_mem(void);
 int slip_hopper_stance_rhs_init_mem(int mem);

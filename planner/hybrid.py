@@ -1,0 +1,266 @@
+"""Event-located hybrid simulation of a generated model.
+
+The hybrid structure (phases, guards with crossing direction, resets, outcomes)
+comes from model.json; nothing here is specific to one robot. Guards are
+bracketed on the Runge-Kutta step grid and the crossing time is refined by a
+safeguarded Newton iteration on the phase duration, g(x(T)) = 0, with
+dg/dT = grad g . f from the emitted guard Jacobians.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .integrate import STEPS_PER_CHUNK, check_mass_matrix, phase_flow
+from .model import Model, ModelError
+
+
+@dataclass
+class Event:
+    t: float
+    guard: str
+    phase: str               # phase the event ends (or interrupts)
+    next_phase: str | None
+    x_minus: np.ndarray
+    x_plus: np.ndarray | None
+    p: np.ndarray
+    work: float = 0.0        # motor work accumulated since the previous event
+
+
+@dataclass
+class Segment:
+    phase: str
+    t: np.ndarray            # sample times
+    x: np.ndarray            # states, shape (len(t), nx)
+    p: np.ndarray
+
+
+@dataclass
+class Trajectory:
+    segments: list = field(default_factory=list)
+    events: list = field(default_factory=list)
+    outcome: str = "completed"
+    message: str = ""
+    t_end: float = 0.0
+
+    @property
+    def ok(self):
+        return self.outcome == "completed"
+
+
+def _crossed(g_prev, g_next, direction):
+    if direction > 0:
+        return g_prev < 0.0 <= g_next
+    if direction < 0:
+        return g_prev > 0.0 >= g_next
+    return g_prev * g_next < 0.0 or (g_prev != 0.0 and g_next == 0.0)
+
+
+class Simulator:
+    def __init__(self, model: Model, method: str = "rk"):
+        self.model = model
+        self.method = method
+        self.guards = model.desc["guards"]
+        self.phases = model.desc["phases"]
+        self.period = model.desc["clock"]["period"] if model.desc.get("clock") else None
+
+    def _refine(self, flow, guard_idx, xc, p, a, b, ga, gb):
+        """Duration in (a, b] from xc where guard guard_idx crosses zero."""
+        gname = flow.guards[guard_idx]
+        gfun = self.model.f(f"guard_{gname}")
+        gjac = self.model.f(f"guard_{gname}_jac")
+        nx = flow.nx
+        # secant start, then Newton with bisection safeguard
+        d = b if gb == ga else a + (b - a) * (-ga) / (gb - ga)
+        d = min(max(d, a), b)
+        lo, hi, glo = a, b, ga
+        x = None
+        for _ in range(60):
+            x = flow.flow(xc, p, d) if d > 0 else np.array(xc, dtype=float)
+            g = float(gfun(x[:nx], p))
+            if g == 0.0:
+                break
+            if np.sign(g) == np.sign(glo):
+                lo, glo = d, g
+            else:
+                hi = d
+            dg = float(np.array(gjac(x[:nx], p)).ravel() @ np.array(flow.rhs(x[:nx], p)).ravel())
+            step = -g / dg if dg != 0.0 else np.inf
+            dn = d + step
+            if not (lo < dn < hi) or not np.isfinite(dn):
+                dn = 0.5 * (lo + hi)
+            if abs(dn - d) <= 1e-15 * max(1.0, abs(b)) or hi - lo <= 1e-15 * max(1.0, abs(b)):
+                d = dn
+                x = flow.flow(xc, p, d)
+                break
+            d = dn
+        return d, x
+
+    def run_phase(self, phase, xa, p, t0, active, friction=None, record=True):
+        """Integrate one phase until a guard in `active` fires.
+
+        Returns (guard name or outcome, t_event, x_minus_augmented, samples).
+        """
+        flow = phase_flow(self.model, phase, self.method)
+        nx = flow.nx
+        idx = [i for i, g in enumerate(flow.guards) if g in active]
+        dirs = [self.guards[flow.guards[i]]["direction"] for i in range(len(flow.guards))]
+        samples_t = [t0]
+        samples_x = [np.array(xa[:nx])]
+        gvals = np.array(flow.guard_values(xa[:nx], p)).ravel() if flow.guards else np.zeros(0)
+        for i in idx:
+            ae = self.guards[flow.guards[i]].get("at_entry")
+            if ae and dirs[i] * gvals[i] >= 0.0:
+                return ae, t0, xa, (samples_t, samples_x)
+        if friction is not None:
+            fr = self._friction_violation(phase, xa[:nx], p, friction)
+            if fr is not None and fr > 0:
+                return "left_friction_cone", t0, xa, (samples_t, samples_x)
+        T_max = flow.max_duration(p)
+        Dc = STEPS_PER_CHUNK * flow.time_step(p)
+        t = 0.0
+        x = np.array(xa, dtype=float)
+        while t < T_max:
+            X = np.array(flow.chunk(x, p, Dc))
+            G = np.array(flow.guard_map(X[:nx, :], p)) if flow.guards else np.zeros((0, STEPS_PER_CHUNK))
+            if not np.all(np.isfinite(X)):
+                return "integration_failed", t0 + t, x, (samples_t, samples_x)
+            hit = None
+            gprev = gvals
+            for k in range(STEPS_PER_CHUNK):
+                gk = G[:, k]
+                cands = [i for i in idx if _crossed(gprev[i], gk[i], dirs[i])]
+                if friction is not None:
+                    fr = self._friction_violation(phase, X[:nx, k], p, friction)
+                    if fr is not None and fr > 0:
+                        cands.append(-1)
+                if cands:
+                    hit = (k, cands, gprev.copy(), gk.copy())
+                    break
+                gprev = gk
+            if hit is None:
+                if record:
+                    h = Dc / STEPS_PER_CHUNK
+                    samples_t += [t0 + t + h * (k + 1) for k in range(STEPS_PER_CHUNK)]
+                    samples_x += [X[:nx, k].copy() for k in range(STEPS_PER_CHUNK)]
+                x = X[:, -1].copy()
+                gvals = G[:, -1].copy()
+                t += Dc
+                continue
+            k, cands, gp, gk = hit
+            h = Dc / STEPS_PER_CHUNK
+            a, b = k * h, (k + 1) * h
+            best = None
+            for i in cands:
+                if i == -1:
+                    d, xe = self._refine_friction(flow, x, p, a, b, friction)
+                    name = "left_friction_cone"
+                else:
+                    d, xe = self._refine(flow, i, x, p, a, b, gp[i], gk[i])
+                    name = flow.guards[i]
+                if best is None or d < best[0]:
+                    best = (d, xe, name)
+            d, xe, name = best
+            if record:
+                for j in range(k):
+                    samples_t.append(t0 + t + h * (j + 1))
+                    samples_x.append(X[:nx, j].copy())
+                samples_t.append(t0 + t + d)
+                samples_x.append(xe[:nx].copy())
+            return name, t0 + t + d, xe, (samples_t, samples_x)
+        return self.phases[phase].get("timeout_outcome") or f"no_event_in_{phase}", t0 + t, x, (samples_t, samples_x)
+
+    def _friction_violation(self, phase, x, p, mu):
+        f = self.model.functions.get(f"{phase}_contact_force")
+        if f is None:
+            return None
+        nt = np.array(f(x, p)[1]).ravel()
+        worst = -np.inf
+        for j in range(0, len(nt), 2):
+            ln, lt = nt[j], nt[j + 1]
+            # wall pushes with -lambda; in contact lambda_n < 0
+            worst = max(worst, abs(lt) - mu * max(-ln, 0.0))
+        return worst
+
+    def _refine_friction(self, flow, xc, p, a, b, mu):
+        lo, hi = a, b
+        for _ in range(50):
+            mid = 0.5 * (lo + hi)
+            xm = flow.flow(xc, p, mid)
+            if self._friction_violation(flow.phase, xm[:flow.nx], p, mu) > 0:
+                hi = mid
+            else:
+                lo = mid
+        return hi, flow.flow(xc, p, hi)
+
+    def simulate(self, x0, phase, params, stop_guard=None, stops=1, max_events=200, friction=None,
+                 record=True, t0=0.0):
+        """Run the hybrid system from state x0 of `phase`.
+
+        params: a parameter vector, or a function i -> vector giving the parameters
+        after the i-th occurrence of stop_guard (per-leap controls, terrain steps).
+        Stops after `stops` occurrences of stop_guard, an outcome, or max_events.
+        """
+        model = self.model
+        schedule = params if callable(params) else (lambda i, _p=np.asarray(params, float): _p)
+        p = np.asarray(schedule(0), dtype=float)
+        traj = Trajectory()
+        x = np.array(x0, dtype=float)
+        if x.shape != (len(self.phases[phase]["state"]),) or not np.all(np.isfinite(x)):
+            raise ModelError(f"initial state for phase {phase} must be {len(self.phases[phase]['state'])} finite numbers")
+        check_mass_matrix(model, phase, x, p)
+        # pure section guards (identity resets into the same phase) only matter when asked for
+        active_all = {g for g, gd in self.guards.items()
+                      if not (gd["next"] == gd["phase"] and g != stop_guard)}
+        count = 0
+        t = t0
+        for _ in range(max_events):
+            flow = phase_flow(model, phase, self.method)
+            xa = np.r_[x, 0.0] if flow.has_work else x
+            name, t, xe, (ts, xs) = self.run_phase(phase, xa, p, t, active_all, friction, record)
+            if record:
+                traj.segments.append(Segment(phase, np.array(ts), np.array(xs), p))
+            work = float(xe[-1]) if flow.has_work else 0.0
+            xm = np.array(xe[:flow.nx])
+            gd = self.guards.get(name)
+            if gd is None or gd["outcome"] is not None:
+                traj.events.append(Event(t, name, phase, None, xm, None, p, work))
+                traj.outcome = name if gd is None else gd["outcome"]
+                traj.message = self._outcome_message(traj.outcome, phase, t)
+                traj.t_end = t
+                return traj
+            xp = np.array(model.f(f"reset_{name}")(xm, p)).ravel()
+            nxt = gd["next"]
+            ci = self.phases[nxt]["clock_index"]
+            if ci is not None and self.period:
+                xp[ci] = np.mod(xp[ci], self.period)
+            if not np.all(np.isfinite(xp)):
+                traj.outcome, traj.message = "integration_failed", f"reset {name} gave a non-finite state"
+                return traj
+            traj.events.append(Event(t, name, phase, nxt, xm, xp, p, work))
+            x, phase = xp, nxt
+            if name == stop_guard:
+                count += 1
+                if count >= stops:
+                    traj.t_end = t
+                    return traj
+                p = np.asarray(schedule(count), dtype=float)
+        traj.outcome = "too_many_events"
+        traj.message = f"no stop after {max_events} events"
+        traj.t_end = t
+        return traj
+
+    @staticmethod
+    def _outcome_message(outcome, phase, t):
+        text = {
+            "never_reached_wall": "the orbit never reaches the other wall",
+            "fell_back_to_takeoff_wall": "the robot falls back into the take-off wall",
+            "zero_length_stance": "zero-length stance: the normal force already pulls at impact",
+            "left_friction_cone": "the contact force leaves the friction cone",
+            "never_released": "the stance never ends (the normal force never crosses zero)",
+            "leg_collapsed": "the leg collapses",
+            "fell": "the body reaches the ground",
+            "integration_failed": "the integration failed (non-finite state)",
+        }.get(outcome, outcome.replace("_", " "))
+        return f"{text} (phase {phase}, t = {t:.6g} s)"

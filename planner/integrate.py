@@ -1,0 +1,158 @@
+"""Flow of one phase: an explicit 8th-order Runge-Kutta map built as CasADi functions.
+
+CasADi's own `integrator` plugins are either slow per call at tight tolerance
+(cvodes: about 1-5 ms for a DSAC stance at 1e-12, 10-50 ms with sensitivities) or of
+low order (rk: RK4). A Poincare map needs hundreds of short flows, so the flow here
+is a CasADi Function that takes K steps of Dormand-Prince 8 (the tableau of
+scipy.integrate.DOP853) over a duration D, evaluated by CasADi's SX virtual
+machine. Its Jacobian is the exact derivative of the same discrete map (CasADi AD),
+so Newton converges quadratically and monodromy matrices agree with finite
+differences of the map to rounding. The step is a fixed fraction of the model's
+time scale; tests check the result against scipy's solve_ivp at rtol 1e-12.
+`method="cvodes"` uses casadi.integrator instead, as a cross-check.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import DOP853
+
+from .model import Model, ModelError
+
+STEPS_PER_CHUNK = 4
+STEPS_PER_TIME_SCALE = 12      # h = time scale / 12: ~1e-12 per time scale on the DSAC
+
+
+def _rk_steps(f, x, p, D, K, quad=None):
+    """K DOP853 steps of f over duration D; returns the states after each step."""
+    A, B = DOP853.A, DOP853.B
+    ns = DOP853.n_stages
+    h = D / K
+    out = []
+    xk = x
+    for _ in range(K):
+        ks = []
+        for i in range(ns):
+            xi = xk
+            for j in range(i):
+                if A[i, j] != 0.0:
+                    xi = xi + (h * float(A[i, j])) * ks[j]
+            ks.append(f(xi, p))
+        inc = 0
+        for i in range(ns):
+            if B[i] != 0.0:
+                inc = inc + float(B[i]) * ks[i]
+        xk = xk + h * inc
+        out.append(xk)
+    return out
+
+
+class PhaseFlow:
+    """Chunk functions and guards of one phase of a loaded model."""
+
+    def __init__(self, model: Model, phase: str, method: str = "rk"):
+        self.model = model
+        self.phase = phase
+        self.method = method
+        desc = model.desc["phases"][phase]
+        self.state = desc["state"]
+        self.nx = len(self.state)
+        np_ = len(model.param_names)
+        rhs = model.f(f"{phase}_rhs")
+        power = model.functions.get(f"{phase}_motor")
+        self.has_work = power is not None
+        nxa = self.nx + (1 if self.has_work else 0)
+        self.nxa = nxa
+        xa = ca.SX.sym("x", nxa)
+        p = ca.SX.sym("p", np_)
+        D = ca.SX.sym("D")
+
+        def faug(xx, pp):
+            parts = [rhs(xx[:self.nx], pp)]
+            if self.has_work:
+                parts.append(ca.sum1(power(xx[:self.nx], pp)[1]))
+            return ca.vertcat(*parts)
+
+        K = STEPS_PER_CHUNK
+        steps = _rk_steps(faug, xa, p, D, K)
+        xend = steps[-1]
+        self.chunk = ca.Function(f"{phase}_chunk", [xa, p, D], [ca.horzcat(*steps)])
+        self.chunk_jac = ca.Function(f"{phase}_chunk_jac", [xa, p, D],
+                                     [xend, ca.jacobian(xend, xa), faug(xend, p)])
+        self.rhs = rhs
+        self.faug = ca.Function(f"{phase}_faug", [xa, p], [faug(xa, p)])
+        if method == "cvodes":
+            T = ca.SX.sym("T")
+            dae = {"x": xa, "p": ca.vertcat(p, T), "ode": T * faug(xa, p)}
+            self.cvodes = ca.integrator(f"{phase}_cvodes", "cvodes", dae, 0, 1,
+                                        {"abstol": 1e-12, "reltol": 1e-12})
+        # guards of this phase
+        self.guards = [g for g, gd in model.desc["guards"].items() if gd["phase"] == phase]
+        gx = ca.SX.sym("x", self.nx)
+        gv = [model.f(f"guard_{g}")(gx, p) for g in self.guards]
+        self.guard_values = ca.Function(f"{phase}_guards", [gx, p], [ca.vertcat(*gv)]) if gv else None
+        self.guard_map = self.guard_values.map(K) if gv else None
+
+    def time_step(self, p):
+        ts = float(self.model.f("scales")(p)[1])
+        return ts / STEPS_PER_TIME_SCALE
+
+    def max_duration(self, p):
+        f = self.model.functions.get(f"{self.phase}_max_duration")
+        if f is None:
+            return 200.0 * float(self.model.f("scales")(p)[1])
+        return float(f(p))
+
+    def flow(self, xa, p, D):
+        """State (augmented) after duration D >= 0, with the same discretisation as chunks."""
+        if self.method == "cvodes":
+            if D == 0:
+                return np.array(xa, dtype=float)
+            return np.array(self.cvodes(x0=xa, p=np.r_[p, D])["xf"]).ravel()
+        Dc = STEPS_PER_CHUNK * self.time_step(p)
+        x = np.array(xa, dtype=float)
+        n = int(np.floor(D / Dc))
+        for _ in range(n):
+            x = np.array(self.chunk(x, p, Dc)[:, -1]).ravel()
+        rest = D - n * Dc
+        if rest > 0:
+            x = np.array(self.chunk(x, p, rest)[:, -1]).ravel()
+        return x
+
+    def flow_jac(self, xa, p, D):
+        """(x(D), dx(D)/dx0, f(x(D))) of the discrete flow."""
+        Dc = STEPS_PER_CHUNK * self.time_step(p)
+        x = np.array(xa, dtype=float)
+        Phi = np.eye(self.nxa)
+        n = int(np.floor(D / Dc))
+        fend = np.array(self.faug(x, p)).ravel()
+        for _ in range(n):
+            xe, J, fe = self.chunk_jac(x, p, Dc)
+            x, Phi, fend = np.array(xe).ravel(), np.array(J) @ Phi, np.array(fe).ravel()
+        rest = D - n * Dc
+        if rest > 0:
+            xe, J, fe = self.chunk_jac(x, p, rest)
+            x, Phi, fend = np.array(xe).ravel(), np.array(J) @ Phi, np.array(fe).ravel()
+        return x, Phi, fend
+
+
+_FLOWS: dict = {}
+
+
+def phase_flow(model: Model, phase: str, method: str = "rk") -> PhaseFlow:
+    key = (model.name, phase, method)
+    fl = _FLOWS.get(key)
+    if fl is None:
+        fl = _FLOWS[key] = PhaseFlow(model, phase, method)
+    return fl
+
+
+def check_mass_matrix(model: Model, phase: str, x, p):
+    """Refuse to integrate a phase whose mass matrix is singular at x (e.g. all masses zero)."""
+    M = np.array(model.f(f"{phase}_mass_matrix")(x[:len(model.desc['phases'][phase]['state'])], p))
+    if not np.all(np.isfinite(M)):
+        raise ModelError(f"mass matrix of phase {phase} is not finite for these parameters")
+    s = np.linalg.svd(M, compute_uv=False)
+    if s[-1] <= 1e-12 * max(s[0], 1e-300):
+        raise ModelError(f"singular mass matrix in phase {phase} (condition number > 1e12); "
+                         "check masses and inertias")

@@ -1,0 +1,343 @@
+"""Poincare maps, shooting fixed points and exact Floquet multipliers.
+
+A section (model.json "sections") is a guard plus the state coordinates kept on it;
+section_<s>_to_state / _from_state (emitted by modelgen) embed and extract them.
+
+Monodromy: along an orbit, each event e contributes DR_e (I - f_e grad g_e / (grad g_e . f_e)),
+the reset Jacobian times the projection that accounts for the event time moving
+with the initial state (the saltation of a flow that runs until its own guard);
+between events the flow sensitivity Phi comes from AD of the Runge-Kutta map.
+DP = D(from_state) . prod_e [DR_e P_e Phi_e] . D(to_state).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+from scipy import optimize
+
+from .hybrid import Simulator, Trajectory
+from .integrate import phase_flow
+from .model import Model, ModelError
+
+
+class NoOrbit(ModelError):
+    """No periodic orbit was found; the message says why."""
+
+
+@dataclass
+class Section:
+    model: Model
+    name: str
+
+    def __post_init__(self):
+        desc = self.model.desc["sections"].get(self.name)
+        if desc is None:
+            raise ModelError(f"model {self.model.name} has no section '{self.name}' "
+                             f"(valid: {', '.join(self.model.desc['sections'])})")
+        self.desc = desc
+        self.guard = desc["guard"]
+        self.phase = desc["phase"]
+        self.state_names = desc["state"]
+        self.to_state = self.model.f(f"section_{self.name}_to_state")
+        self.from_state = self.model.f(f"section_{self.name}_from_state")
+        ns = len(self.state_names)
+        nx = len(self.model.desc["phases"][self.phase]["state"])
+        s = ca.SX.sym("s", ns)
+        x = ca.SX.sym("x", nx)
+        p = ca.SX.sym("p", len(self.model.param_names))
+        self.to_jac = ca.Function("to_jac", [s, p], [ca.jacobian(self.to_state(s, p), s)])
+        self.from_jac = ca.Function("from_jac", [x, p], [ca.jacobian(self.from_state(x, p), x)])
+        clock = self.model.desc.get("clock")
+        self.angle_index = None
+        if clock and clock["name"] in self.state_names:
+            self.angle_index = self.state_names.index(clock["name"])
+            self.period = clock["period"]
+
+    def wrap(self, s):
+        s = np.array(s, dtype=float)
+        if self.angle_index is not None:
+            s[self.angle_index] = np.mod(s[self.angle_index], self.period)
+        return s
+
+    def diff(self, a, b):
+        d = np.asarray(a, float) - np.asarray(b, float)
+        if self.angle_index is not None:
+            P = self.period
+            d[self.angle_index] = (d[self.angle_index] + P / 2) % P - P / 2
+        return d
+
+
+def _schedule(model, p, controls):
+    """Per-leap parameter vectors: controls is a list of {name: value} applied cyclically."""
+    p = np.asarray(p, dtype=float)
+    if not controls:
+        return lambda i: p
+    vecs = [model.with_params(c, base=p) for c in controls]
+    return lambda i: vecs[i % len(vecs)]
+
+
+@dataclass
+class MapResult:
+    s: np.ndarray
+    trajectory: Trajectory
+    ok: bool
+    outcome: str
+    message: str
+
+
+def poincare_map(model, section: Section, s, p, leaps=1, controls=None, sim=None, record=False, friction=None):
+    """Iterate the section map `leaps` times from section point s."""
+    sim = sim or Simulator(model)
+    sched = _schedule(model, p, controls)
+    # the section point of leap 0 belongs to the last control of the cycle
+    p_start = sched(-1) if controls else sched(0)
+    x0 = np.array(section.to_state(s, p_start)).ravel()
+    tr = sim.simulate(x0, section.phase, lambda i: sched(i), stop_guard=section.guard, stops=leaps,
+                      record=record, friction=friction)
+    if not tr.ok:
+        return MapResult(np.full(len(section.state_names), np.nan), tr, False, tr.outcome, tr.message)
+    last = tr.events[-1]
+    s1 = section.wrap(np.array(section.from_state(last.x_plus, last.p)).ravel())
+    return MapResult(s1, tr, True, "completed", "")
+
+
+def monodromy(model, section: Section, tr: Trajectory, s0, p_start):
+    """Exact Jacobian of the section map along a simulated trajectory."""
+    J = np.array(section.to_jac(s0, p_start))
+    x = np.array(section.to_state(s0, p_start)).ravel()
+    t_prev = 0.0
+    for ev in tr.events:
+        flow = phase_flow(model, ev.phase, "rk")
+        nx = flow.nx
+        xa = np.r_[x, 0.0] if flow.has_work else x
+        _xe, Phi, _fe = flow.flow_jac(xa, ev.p, ev.t - t_prev)
+        Phi = Phi[:nx, :nx]
+        f = np.array(flow.rhs(ev.x_minus, ev.p)).ravel()
+        dg = np.array(model.f(f"guard_{ev.guard}_jac")(ev.x_minus, ev.p)).ravel()
+        denom = dg @ f
+        if abs(denom) < 1e-14 * (np.linalg.norm(dg) * np.linalg.norm(f) + 1e-300):
+            raise NoOrbit(f"the orbit grazes guard {ev.guard} (transversality lost at t = {ev.t:.6g})")
+        Pj = np.eye(nx) - np.outer(f, dg) / denom
+        DR = np.array(model.f(f"reset_{ev.guard}_jac")(ev.x_minus, ev.p))
+        J = DR @ Pj @ Phi @ J
+        x = ev.x_plus
+        t_prev = ev.t
+    return np.array(section.from_jac(x, tr.events[-1].p)) @ J
+
+
+@dataclass
+class Orbit:
+    model: str
+    section: str
+    period: int
+    state_names: list
+    points: list
+    multipliers: np.ndarray
+    monodromy: np.ndarray
+    durations: list              # [(phase, duration)] over the period
+    events: list                 # [(t, guard)] over the period
+    climb_per_leap: float
+    leap_climbs: list
+    flight_time: float
+    stance_time: float
+    work: float
+    efficiency: float | None
+    energy_change: float
+    params: np.ndarray
+    trajectory: Trajectory = field(repr=False, default=None)
+
+    @property
+    def max_abs_multiplier(self):
+        return float(np.max(np.abs(self.multipliers))) if len(self.multipliers) else 0.0
+
+    @property
+    def stable(self):
+        return self.max_abs_multiplier < 1.0
+
+
+class Shooting:
+    """Single-shooting system in (section state, phase durations) for a fixed event sequence."""
+
+    def __init__(self, model, section, p, controls, sequence, leaps):
+        self.model, self.section, self.leaps = model, section, leaps
+        self.sched = _schedule(model, p, controls)
+        self.p_start = self.sched(-1) if controls else self.sched(0)
+        self.sequence = sequence          # [(phase, guard, leap index)]
+        self.ns = len(section.state_names)
+
+    def residual(self, z):
+        m = self.model
+        ns = self.ns
+        s = z[:ns]
+        T = z[ns:]
+        x = np.array(self.section.to_state(s, self.p_start)).ravel()
+        D = np.zeros((len(x), len(z)))
+        D[:, :ns] = np.array(self.section.to_jac(s, self.p_start))
+        r = np.zeros(len(z))
+        J = np.zeros((len(z), len(z)))
+        for j, (phase, guard, leap) in enumerate(self.sequence):
+            p = self.sched(leap)
+            flow = phase_flow(m, phase, "rk")
+            nx = flow.nx
+            xa = np.r_[x, 0.0] if flow.has_work else x
+            if T[j] < 0:
+                T[j] = 0.0
+            xe, Phi, fe = flow.flow_jac(xa, p, T[j])
+            xm, Phi, fe = xe[:nx], Phi[:nx, :nx], fe[:nx]
+            Dm = Phi @ D
+            Dm[:, ns + j] += fe
+            g = float(m.f(f"guard_{guard}")(xm, p))
+            dg = np.array(m.f(f"guard_{guard}_jac")(xm, p)).ravel()
+            r[ns + j] = g
+            J[ns + j] = dg @ Dm
+            x = np.array(m.f(f"reset_{guard}")(xm, p)).ravel()
+            D = np.array(m.f(f"reset_{guard}_jac")(xm, p)) @ Dm
+        p_end = self.sched(self.sequence[-1][2])
+        s_end = np.array(self.section.from_state(x, p_end)).ravel()
+        r[:ns] = self.section.diff(s_end, s)
+        J[:ns] = np.array(self.section.from_jac(x, p_end)) @ D
+        J[:ns, :ns] -= np.eye(ns)
+        return r, J
+
+
+def _sequence_of(tr, section):
+    seq = []
+    leap = 0
+    t_prev = 0.0
+    durations = []
+    for ev in tr.events:
+        seq.append((ev.phase, ev.guard, leap))
+        durations.append(ev.t - t_prev)
+        t_prev = ev.t
+        if ev.guard == section.guard:
+            leap += 1
+    return seq, durations
+
+
+def find_fixed_point(model, section_name, p, period=1, guesses=None, controls=None, tol=1e-11,
+                     max_iterations=50, warmup=30):
+    """Period-k orbit of the section map by shooting; raises NoOrbit with the reason."""
+    section = Section(model, section_name)
+    sim = Simulator(model)
+    if guesses is None or len(guesses) == 0:
+        guesses = default_guesses(model, section, p)
+    reasons = []
+    for g in guesses:
+        s = section.wrap(np.asarray(g, dtype=float))
+        if len(s) != len(section.state_names):
+            raise ModelError(f"--guess needs {len(section.state_names)} values ({', '.join(section.state_names)})")
+        # settle on the attractor (if any) first: a few map iterations
+        settled = s
+        for _ in range(warmup):
+            r = poincare_map(model, section, settled, p, leaps=period, controls=controls, sim=sim)
+            if not r.ok:
+                break
+            if np.linalg.norm(section.diff(r.s, settled)) < 1e-9:
+                settled = r.s
+                break
+            settled = r.s
+        for start in ([settled, s] if not np.allclose(settled, s) else [s]):
+            try:
+                return _shoot_from(model, section, sim, start, p, period, controls, tol, max_iterations)
+            except NoOrbit as exc:
+                reasons.append(str(exc))
+    reason = max(set(reasons), key=reasons.count) if reasons else "no starting guess"
+    raise NoOrbit(f"no period-{period} orbit of {model.name} on section {section_name}: {reason}")
+
+
+def _shoot_from(model, section, sim, s0, p, period, controls, tol, max_iterations):
+    r0 = poincare_map(model, section, s0, p, leaps=period, controls=controls, sim=sim)
+    if not r0.ok:
+        raise NoOrbit(r0.message)
+    seq, durations = _sequence_of(r0.trajectory, section)
+    sh = Shooting(model, section, p, controls, seq, period)
+    z0 = np.r_[s0, durations]
+
+    def fun(z):
+        return sh.residual(np.array(z, dtype=float))
+
+    sol = optimize.root(fun, z0, jac=True, method="hybr", options={"xtol": 1e-13, "maxfev": 40 * max_iterations})
+    if not sol.success or np.max(np.abs(sol.fun)) > tol:
+        sol = optimize.root(fun, z0, jac=True, method="lm",
+                            options={"xtol": 1e-14, "ftol": 1e-14, "maxiter": 100 * max_iterations})
+    if not np.all(np.isfinite(sol.x)) or np.max(np.abs(sol.fun)) > tol:
+        raise NoOrbit(f"shooting did not converge (residual {np.max(np.abs(sol.fun)):.2e})")
+    ns = len(section.state_names)
+    if np.any(sol.x[ns:] <= 0):
+        raise NoOrbit("shooting converged to a phase of non-positive duration")
+    s_star = section.wrap(sol.x[:ns])
+    return orbit_at(model, section, s_star, p, period, controls, sim, expected=seq, durations=sol.x[ns:])
+
+
+def orbit_at(model, section, s, p, period=1, controls=None, sim=None, expected=None, durations=None):
+    """Verify a periodic point by event-located simulation and compute its quantities."""
+    sim = sim or Simulator(model)
+    sched = _schedule(model, p, controls)
+    p_start = sched(-1) if controls else sched(0)
+    res = poincare_map(model, section, s, p, leaps=period, controls=controls, sim=sim, record=True)
+    if not res.ok:
+        raise NoOrbit(res.message)
+    tr = res.trajectory
+    seq, durs = _sequence_of(tr, section)
+    if expected is not None and [q[:2] for q in seq] != [q[:2] for q in expected]:
+        raise NoOrbit("the converged orbit crosses another guard than the shooting sequence assumed")
+    if durations is not None and np.max(np.abs(np.array(durs) - durations)) > 1e-7 * max(1.0, max(durs)):
+        raise NoOrbit("the event-located orbit does not match the shooting solution")
+    gap = np.linalg.norm(section.diff(res.s, s))
+    if gap > 1e-7 * max(1.0, np.linalg.norm(s)):
+        raise NoOrbit(f"the point is not periodic (gap {gap:.2e})")
+    DP = monodromy(model, section, tr, s, p_start)
+    mult = np.linalg.eigvals(DP)
+    mult = mult[np.argsort(-np.abs(mult))]
+    # points of the orbit on the section, climbs, times, work
+    points = [section.wrap(s)]
+    climbs, flight, stance, work = [], 0.0, 0.0, 0.0
+    y_prev = _height(model, section.phase, np.array(section.to_state(s, p_start)).ravel(), p_start)
+    t_prev = 0.0
+    for ev in tr.events:
+        dt = ev.t - t_prev
+        t_prev = ev.t
+        if "flight" in ev.phase:
+            flight += dt
+        else:
+            stance += dt
+        work += ev.work
+        if ev.guard == section.guard:
+            y = _height(model, ev.next_phase, ev.x_plus, ev.p)
+            climbs.append(y - y_prev)
+            y_prev = y
+            points.append(section.wrap(np.array(section.from_state(ev.x_plus, ev.p)).ravel()))
+    points = points[:period]
+    e0 = float(model.f(f"{section.phase}_energy")(np.array(section.to_state(s, p_start)).ravel(), p_start))
+    last = tr.events[-1]
+    e1 = float(model.f(f"{last.next_phase}_energy")(last.x_plus, last.p))
+    dE = e1 - e0
+    eff = dE / work if work > 0 else None
+    return Orbit(model.name, section.name, period, section.state_names, points, mult, DP,
+                 [(q[0], d) for q, d in zip(seq, durs)], [(ev.t, ev.guard) for ev in tr.events],
+                 float(np.mean(climbs)), climbs, flight / period, stance / period, work, eff, dE,
+                 np.asarray(p_start), tr)
+
+
+def _height(model, phase, x, p):
+    base = np.array(model.f(f"{phase}_base")(x, p)).ravel()
+    names = [c["name"] for c in model.desc["coordinates"]]
+    return float(base[names.index("y")]) if "y" in names else 0.0
+
+
+def default_guesses(model, section, p):
+    """Starting points spread over the section (thesis ranges for the DSAC)."""
+    names = section.state_names
+    if model.name == "dsac":
+        pts = []
+        for th in (0.5, 0.3, 0.8):
+            for tau in np.linspace(0, 2 * np.pi, 6, endpoint=False):
+                pts.append([th, -2.0, tau][:len(names)] if len(names) == 3 else [th, -2.0])
+        return pts
+    if model.name == "parkourbot":
+        return [[0.5, 0.2], [0.5, -0.2], [0.8, 0.0], [0.3, 0.0]]
+    if model.name == "slip_hopper":
+        return [[1.0], [0.98], [1.02]]
+    return [np.zeros(len(names))]
