@@ -86,11 +86,11 @@ def evm(f, *args):
     return np.array(out.full() if hasattr(out, "full") else out, dtype=float)
 
 
-def params(m, **kw):
+def params(mdl, /, **kw):
     """Parameter vector of a model with some parameters set by name (SI values)."""
-    p = m.default_params().copy()
+    p = mdl.default_params().copy()
     for k, v in kw.items():
-        p[m.param_index(k)] = v
+        p[mdl.param_index(k)] = v
     return p
 
 
