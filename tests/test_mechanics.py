@@ -586,3 +586,35 @@ def test_dsac_guards_are_the_spec_conditions(dsac):
     assert ev(dsac.functions["guard_fall_back"], x, p)[0] == pytest.approx(-0.045 - x[0], abs=1e-16)
     assert ev(dsac.functions["guard_motor_phase"], x, p)[0] == pytest.approx(math.sin(x[6]), rel=1e-15)
     assert np.array_equal(ev(dsac.functions["reset_release"], STANCE0, p), STANCE0)
+
+
+# -- sections and massless-leg transitions ------------------------------------------------
+@pytest.mark.parametrize("name", ["dsac", "parkourbot", "slip_hopper"])
+def test_sections_round_trip_and_lie_on_their_guard(name):
+    m = model(name)
+    p = m.default_params()
+    r = rng(16)
+    for s, sd in m.desc["sections"].items():
+        for _ in range(5):
+            z = r.uniform(0.2, 1.0, len(sd["state"]))
+            x = ev(m.functions[f"section_{s}_to_state"], z, p)
+            assert np.allclose(ev(m.functions[f"section_{s}_from_state"], x, p), z, rtol=1e-14, atol=1e-15)
+            g = m.desc["guards"][sd["guard"]]
+            if g["phase"] == sd["phase"]:  # the section event is watched in the section's phase
+                assert abs(ev(m.functions[f"guard_{sd['guard']}"], x, p)[0]) < 1e-12
+
+
+def test_parkourbot_touchdown_mirrors_the_body_and_liftoff_is_continuous(parkourbot):
+    """Massless leg: no impact; the body state is only mirrored (x -> -x, x_dot -> -x_dot)."""
+    m = parkourbot
+    p = m.default_params()
+    P = dict(zip(m.param_names, p))
+    r = rng(17)
+    for _ in range(5):
+        xf = np.array([P["d"] / 2 - P["zeta0_hat"] * P["l0"] * math.cos(P["psi0"]), r.normal(), r.normal(), r.normal()])
+        assert abs(ev(m.functions["guard_touchdown"], xf, p)[0]) < 1e-15
+        xs = ev(m.functions["reset_touchdown"], xf, p)
+        assert xs[0] == pytest.approx(P["zeta0_hat"] * P["l0"]) and xs[1] == pytest.approx(P["psi0"])
+        assert np.allclose(ev(m.functions["stance_base"], xs, p), [-xf[0], xf[1], -xf[2], xf[3]], rtol=1e-13, atol=1e-15)
+        xs2 = np.array([P["l0"], r.uniform(0, 1.2), r.normal(), r.normal(), -P["d"] / 2, r.normal()])
+        assert np.allclose(ev(m.functions["reset_liftoff"], xs2, p), ev(m.functions["stance_base"], xs2, p), rtol=1e-14)
