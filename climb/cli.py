@@ -118,6 +118,206 @@ def cmd_run(args):
     print(_summary("dsac"))
 
 
+def _split_controls(model, settings):
+    """NAME_L / NAME_R settings become alternating per-leap controls (odd jumps L, even R)."""
+    base, left, right = {}, {}, {}
+    for k, v in settings.items():
+        if k not in model.param_names and k not in model.group_names and k[-2:] in ("_L", "_R") \
+                and (k[:-2] in model.param_names or k[:-2] in model.group_names):
+            (left if k.endswith("_L") else right)[k[:-2]] = v
+        else:
+            base[k] = v
+    if not left and not right:
+        return base, None
+    return base, [left, right]
+
+
+def _guesses(args):
+    out = []
+    for g in args.guess or []:
+        try:
+            out.append([float(v) for v in g.replace(",", " ").split()])
+        except ValueError:
+            raise CliError(f"--guess expects numbers separated by commas, got '{g}'") from None
+    return out or None
+
+
+def _model_and_params(args):
+    from planner.model import load_model
+    m = load_model(args.model)
+    settings, controls = _split_controls(m, _settings(args.set))
+    p = m.with_params(settings)
+    if controls:
+        # validate the controls now, for a clear error
+        for c in controls:
+            m.with_params(c, base=p)
+    return m, p, controls
+
+
+def _default_section(m, name):
+    secs = list(m.desc.get("section_order") or m.desc["sections"])
+    if not secs:
+        raise CliError(f"model {m.name} has no Poincare section")
+    if name:
+        if name not in secs:
+            raise CliError(f"model {m.name} has no section '{name}' (valid: {', '.join(secs)})")
+        return name
+    return secs[0]
+
+
+def cmd_fixed_point(args):
+    from planner.poincare import NoOrbit, find_fixed_point, orbit_to_dict
+    m, p, controls = _model_and_params(args)
+    section = _default_section(m, args.section)
+    period = args.period
+    if controls and period % 2:
+        raise CliError("alternating _L/_R controls need an even --period")
+    try:
+        orbit = find_fixed_point(m, section, p, period=period, guesses=_guesses(args), controls=controls)
+    except NoOrbit as exc:
+        raise CliError(str(exc), code=3, payload={"error": str(exc)} if args.json else None) from None
+    d = orbit_to_dict(m, orbit)
+    if args.json:
+        _emit_json(d)
+        return
+    print(f"{m.desc['title']}: period-{period} orbit on section {section} "
+          f"({'stable' if orbit.stable else 'unstable'}, max |multiplier| {orbit.max_abs_multiplier:.4f})")
+    for i, pt in enumerate(orbit.points):
+        print(f"  point {i + 1}: " + ", ".join(f"{n}={v:.6g}" for n, v in zip(orbit.state_names, pt)))
+    print("  multipliers: " + ", ".join(f"{mu.real:.5f}{mu.imag:+.5f}j" for mu in orbit.multipliers))
+    print(f"  climb per leap {orbit.climb_per_leap:.5g} m, flight {orbit.flight_time:.4g} s, "
+          f"stance {orbit.stance_time:.4g} s per leap")
+    if orbit.work:
+        eff = "n/a" if orbit.efficiency is None else f"{orbit.efficiency:.4g}"
+        print(f"  motor work {orbit.work:.5g} J per period, efficiency {eff}")
+
+
+def cmd_simulate(args):
+    if args.model == "dtar":
+        return _simulate_dtar(args)
+    import numpy as np
+    from planner.poincare import Section, poincare_map
+    from planner.plots import plot_trajectory
+    m, p, controls = _model_and_params(args)
+    section = Section(m, _default_section(m, args.section))
+    guesses = _guesses(args)
+    if guesses:
+        s0 = np.array(guesses[0], dtype=float)
+    else:
+        from planner.poincare import default_guesses
+        s0 = np.array(default_guesses(m, section, p)[0], dtype=float)
+    if len(s0) != len(section.state_names):
+        raise CliError(f"--guess needs {len(section.state_names)} values ({', '.join(section.state_names)})")
+    sched_controls = controls
+    if args.step is not None:
+        if "dy" not in m.param_names:
+            raise CliError(f"model {m.name} has no ground step parameter dy")
+        step_p = m.with_params({"dy": args.step}, base=p)
+        n0 = args.step_leap
+        base_sched = controls
+        from planner.poincare import _schedule
+        sched = _schedule(m, p, base_sched)
+        sched_step = _schedule(m, step_p, base_sched)
+        sched_controls = None
+        params = (lambda i: sched_step(i) if i >= n0 else sched(i))
+    res = poincare_map(m, section, s0, params if args.step is not None else p, leaps=args.leaps,
+                       controls=sched_controls, record=True, friction=args.friction) \
+        if args.step is None else _map_with_schedule(m, section, s0, params, args.leaps, args.friction)
+    tr = res.trajectory
+    crossings = [e for e in tr.events if e.guard == section.guard]
+    pts = [[float(v) for v in section.from_state(e.x_plus, e.p).full().ravel()] for e in crossings]
+    out = {"model": m.name, "section": section.name, "state_names": section.state_names,
+           "start": [float(v) for v in s0], "leaps_requested": args.leaps, "leaps_completed": len(crossings),
+           "outcome": tr.outcome, "message": tr.message,
+           "events": [{"t": float(e.t), "guard": e.guard, "phase": e.phase, "next": e.next_phase} for e in tr.events],
+           "section_points": pts, "t_end": float(tr.t_end)}
+    if args.plot:
+        plot_trajectory(m, tr, args.plot, section=section.guard)
+        out["plot"] = args.plot
+    if args.json:
+        _emit_json(out)
+    else:
+        print(f"{m.desc['title']}: {len(crossings)} of {args.leaps} leaps, outcome {tr.outcome}"
+              + (f" ({tr.message})" if tr.message else ""))
+        for i, pt in enumerate(pts[-5:]):
+            print("  " + ", ".join(f"{n}={v:.6g}" for n, v in zip(section.state_names, pt)))
+        if args.plot:
+            print(f"  figure: {args.plot}")
+    if not tr.ok:
+        raise CliError(tr.message or tr.outcome, code=4)
+
+
+def _map_with_schedule(m, section, s0, params, leaps, friction):
+    import numpy as np
+    from planner.hybrid import Simulator
+    from planner.poincare import MapResult
+    x0 = np.array(section.to_state(s0, params(0))).ravel()
+    tr = Simulator(m).simulate(x0, section.phase, params, stop_guard=section.guard, stops=leaps, record=True,
+                               friction=friction)
+    return MapResult(None, tr, tr.ok, tr.outcome, tr.message)
+
+
+def _dtar_params(args):
+    from planner import dtar
+    from planner.model import parse_value
+    out = {}
+    for k, v in _settings(args.set).items():
+        if k not in dtar.PARAMETERS:
+            raise CliError(f"unknown parameter '{k}' for model dtar (valid: {', '.join(dtar.PARAMETERS)})")
+        out[k] = parse_value(k, v)
+    return out
+
+
+def cmd_dtar(args):
+    from planner import dtar
+    params = _dtar_params(args)
+    if args.map:
+        names = [n.strip() for n in args.map.split(",")]
+        if len(names) != 2:
+            raise CliError("--map expects two parameter names, e.g. --map d_wall,h")
+        for n in names:
+            if n not in dtar.PARAMETERS:
+                raise CliError(f"unknown parameter '{n}' for --map (valid: {', '.join(dtar.PARAMETERS)})")
+        out = args.out or f"dtar_map_{names[0]}_{names[1]}.png"
+        dtar.plot_map(params, xname=names[0], yname=names[1], path=out)
+        if args.json:
+            _emit_json({"model": "dtar", "map": names, "out": out})
+        else:
+            print(f"map of {names[1]} against {names[0]} written to {out}")
+        return
+    res = dtar.analyse(params)
+    if args.json:
+        _emit_json({"model": "dtar", **{k: (float(v) if isinstance(v, float) else v) for k, v in res.items()}})
+        return
+    for k, v in res.items():
+        print(f"  {k:<20} {v}")
+
+
+def _simulate_dtar(args):
+    from planner import dtar_sim
+    params = _dtar_params(args)
+    res = dtar_sim.simulate_placements(params) if hasattr(dtar_sim, "simulate_placements") else None
+    if args.plot:
+        dtar_sim.plot_simulation(res, args.plot)
+    rows = {k: float(v.climb_rate) if hasattr(v, "climb_rate") else v for k, v in (res or {}).items()}
+    if args.json:
+        _emit_json({"model": "dtar", "climb_rates": rows, "plot": args.plot})
+    else:
+        for k, v in rows.items():
+            print(f"  eccentric mass {k:<10} climb rate {v:+.4f} m/s")
+
+
+def cmd_bench(args):
+    from climb.bench import run_bench
+    res = run_bench(repeats=args.repeats)
+    if args.json:
+        _emit_json(res)
+    else:
+        print(f"DSAC Poincare map: {res['map_us']:.0f} us (climb) vs {res['scipy_map_us']:.0f} us "
+              f"(scipy solve_ivp, lambdified rhs, events): speed-up x{res['map_speedup_vs_scipy']:.2f}")
+        print(f"fixed point with exact multipliers (warm): {res['fixed_point_ms']:.1f} ms")
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="climb", description="Dynamics toolchain for dynamic climbing robots.")
     ap.add_argument("--debug", action="store_true", help="show tracebacks on errors")
@@ -142,6 +342,40 @@ def build_parser():
 
     s = sub.add_parser("run", help="the main job on the built-in default model")
     s.set_defaults(func=cmd_run)
+
+    s = sub.add_parser("fixed-point", help="periodic orbit of a Poincare map by shooting, with exact multipliers")
+    s.add_argument("model")
+    s.add_argument("--set", action="append", metavar="NAME=VALUE")
+    s.add_argument("--period", type=int, default=1)
+    s.add_argument("--section")
+    s.add_argument("--guess", action="append", metavar="V1,V2,...", help="starting section state (repeatable)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_fixed_point)
+
+    s = sub.add_parser("simulate", help="event-located hybrid simulation over N leaps")
+    s.add_argument("model")
+    s.add_argument("--set", action="append", metavar="NAME=VALUE")
+    s.add_argument("--leaps", type=int, default=10)
+    s.add_argument("--section")
+    s.add_argument("--guess", action="append", metavar="V1,V2,...", help="starting section state")
+    s.add_argument("--friction", type=float, help="friction coefficient: leaving the cone ends the run")
+    s.add_argument("--step", type=float, help="ground step dy [m] (models with dy)")
+    s.add_argument("--step-leap", type=int, default=1, help="leap from which --step applies")
+    s.add_argument("--plot", metavar="FILE.png")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_simulate)
+
+    s = sub.add_parser("dtar", help="DTAR climbing conditions, climb rate and parameter maps")
+    s.add_argument("--set", action="append", metavar="NAME=VALUE")
+    s.add_argument("--map", metavar="P1,P2")
+    s.add_argument("--out", metavar="FILE.png")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_dtar)
+
+    s = sub.add_parser("bench", help="benchmarks against a plain scipy implementation, same run")
+    s.add_argument("--repeats", type=int, default=20)
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_bench)
     return ap
 
 

@@ -72,6 +72,7 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
         "prescribed": {k: {"expr": str(v[0]), "unit": v[1], "description": v[2]} for k, v in spec.prescribed.items()},
         "coordinates": [{"name": c.name, "unit": c.unit} for c in spec.coordinates],
         "phases": {}, "guards": {}, "resets": {}, "sections": {}, "functions": {},
+        "section_order": list(spec.sections), "phase_order": list(spec.phases),
     }
     for name, ph in phases.items():
         sp_ph = spec.phases[name]

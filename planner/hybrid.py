@@ -97,7 +97,7 @@ class Simulator:
             d = dn
         return d, x
 
-    def run_phase(self, phase, xa, p, t0, active, friction=None, record=True):
+    def run_phase(self, phase, xa, p, t0, active, friction=None, record=True, disarm=()):
         """Integrate one phase until a guard in `active` fires.
 
         Returns (guard name or outcome, t_event, x_minus_augmented, samples).
@@ -109,6 +109,10 @@ class Simulator:
         samples_t = [t0]
         samples_x = [np.array(xa[:nx])]
         gvals = np.array(flow.guard_values(xa[:nx], p)).ravel() if flow.guards else np.zeros(0)
+        for i in range(len(flow.guards)):
+            if flow.guards[i] in disarm:
+                # starting on this guard's surface: it must leave and come back to fire
+                gvals[i] = dirs[i] * max(abs(gvals[i]), 1e-300) if dirs[i] else gvals[i]
         for i in idx:
             ae = self.guards[flow.guards[i]].get("at_entry")
             if ae and dirs[i] * gvals[i] >= 0.0:
@@ -194,7 +198,7 @@ class Simulator:
                 lo = mid
         return hi, flow.flow(xc, p, hi)
 
-    def simulate(self, x0, phase, params, stop_guard=None, stops=1, max_events=200, friction=None,
+    def simulate(self, x0, phase, params, stop_guard=None, stops=1, max_events=None, friction=None,
                  record=True, t0=0.0):
         """Run the hybrid system from state x0 of `phase`.
 
@@ -213,12 +217,16 @@ class Simulator:
         # pure section guards (identity resets into the same phase) only matter when asked for
         active_all = {g for g, gd in self.guards.items()
                       if not (gd["next"] == gd["phase"] and g != stop_guard)}
+        if max_events is None:
+            max_events = 20 * max(stops, 1) + 20
         count = 0
         t = t0
+        disarm = {stop_guard} if stop_guard else set()
         for _ in range(max_events):
             flow = phase_flow(model, phase, self.method)
             xa = np.r_[x, 0.0] if flow.has_work else x
-            name, t, xe, (ts, xs) = self.run_phase(phase, xa, p, t, active_all, friction, record)
+            name, t, xe, (ts, xs) = self.run_phase(phase, xa, p, t, active_all, friction, record, disarm)
+            disarm = set()
             if record:
                 traj.segments.append(Segment(phase, np.array(ts), np.array(xs), p))
             work = float(xe[-1]) if flow.has_work else 0.0
@@ -246,8 +254,9 @@ class Simulator:
                     traj.t_end = t
                     return traj
                 p = np.asarray(schedule(count), dtype=float)
-        traj.outcome = "too_many_events"
-        traj.message = f"no stop after {max_events} events"
+        traj.outcome = "section_not_reached" if stop_guard else "too_many_events"
+        traj.message = (f"guard {stop_guard} was not reached in {max_events} events" if stop_guard
+                        else f"no stop after {max_events} events")
         traj.t_end = t
         return traj
 

@@ -341,3 +341,20 @@ def default_guesses(model, section, p):
     if model.name == "slip_hopper":
         return [[1.0], [0.98], [1.02]]
     return [np.zeros(len(names))]
+
+
+def orbit_to_dict(model, orbit: Orbit) -> dict:
+    """The JSON form of an orbit (climb fixed-point --json)."""
+    return {
+        "model": model.name, "period": orbit.period, "section": orbit.section,
+        "state_names": orbit.state_names,
+        "points": [[float(v) for v in pt] for pt in orbit.points],
+        "multipliers": [[float(np.real(mu)), float(np.imag(mu))] for mu in orbit.multipliers],
+        "max_abs_multiplier": orbit.max_abs_multiplier, "stable": bool(orbit.stable),
+        "climb_per_leap": orbit.climb_per_leap, "leap_climbs": [float(c) for c in orbit.leap_climbs],
+        "flight_time": orbit.flight_time, "stance_time": orbit.stance_time,
+        "work": orbit.work, "efficiency": orbit.efficiency, "energy_change": orbit.energy_change,
+        "durations": [[ph, float(d)] for ph, d in orbit.durations],
+        "params": {n: float(v) for n, v in zip(model.param_names, orbit.params)},
+        "groups": {n: float(v) for n, v in zip(model.group_names, model.groups(orbit.params))},
+    }

@@ -295,14 +295,14 @@ def test_model_header_layouts_match_model_json(name):
     assert not dup, f"{name}_model.h defines {', '.join(dup)} more than once (case-folded names collide)"
     assert re.search(rf"#define {N}_N_PARAMS {len(m.param_names)}\b", text)
     for i, pn in enumerate(m.param_names):
-        assert re.search(rf"#define {N}_P_{pn.upper()} {i}\b", text), pn
+        assert re.search(rf"#define {N}_P_{pn} {i}\b", text), pn
     defaults = re.findall(r"^\s+([-+0-9.eE]+),? /\* (\w+) \*/", text, re.M)
     assert [d[1] for d in defaults] == m.param_names
     assert np.array_equal([float(d[0]) for d in defaults], m.default_params())
     for ph, d in m.desc["phases"].items():
         assert re.search(rf"#define {N}_{ph.upper()}_NX {len(d['state'])}\b", text)
         for i, s in enumerate(d["state"]):
-            assert re.search(rf"#define {N}_{ph.upper()}_X_{s.upper()} {i}\b", text), (ph, s)
+            assert re.search(rf"#define {N}_{ph.upper()}_X_{s} {i}\b", text), (ph, s)
 
 
 # -- emitted functions vs the sympy derivation -------------------------------------------

@@ -1,0 +1,95 @@
+"""Figures of trajectories and orbits (matplotlib, Agg)."""
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "savefig.dpi": 200,
+                     "figure.constrained_layout.use": True})
+
+
+def _base_series(model, traj):
+    """Time and base coordinates (x, y, and velocities) of every sample of a trajectory."""
+    ts, bs, phases = [], [], []
+    for seg in traj.segments:
+        f = model.f(f"{seg.phase}_base")
+        for t, x in zip(seg.t, seg.x):
+            ts.append(t)
+            bs.append(np.array(f(x, seg.p)).ravel())
+            phases.append(seg.phase)
+    return np.array(ts), np.array(bs), phases
+
+
+def plot_trajectory(model, traj, path, section=None, title=None):
+    """Configuration variables against time with section crossings (Fig 3.25-3.27), and
+    the phase portrait of the first non-height coordinate (Fig 3.3, 3.6)."""
+    names = [c["name"] for c in model.desc["coordinates"]]
+    t, base, _ph = _base_series(model, traj)
+    # coordinates of the phases themselves (theta for the DSAC, zeta/psi for the SLIP models)
+    own = {}
+    for seg in traj.segments:
+        st = model.desc["phases"][seg.phase]["state"]
+        for j, nm in enumerate(st):
+            own.setdefault(nm, ([], []))
+            own[nm][0].extend(seg.t)
+            own[nm][1].extend(seg.x[:, j])
+    extra = [n for n in ("theta", "zeta", "psi") if n in own]
+    rows = len(names) + len(extra) + (1 if "phi" in model.desc.get("prescribed", {}) else 0)
+    fig = plt.figure(figsize=(10, 1.9 * rows))
+    gs = fig.add_gridspec(rows, 2, width_ratios=[2.2, 1])
+    ev_t = [e.t for e in traj.events if section is None or e.guard == section]
+    r = 0
+    axes = []
+    for i, nm in enumerate(names):
+        ax = fig.add_subplot(gs[r, 0], sharex=axes[0] if axes else None)
+        ax.plot(t, base[:, i], lw=1)
+        ax.set_ylabel(f"{nm} [m]")
+        axes.append(ax)
+        r += 1
+    for nm in extra:
+        ax = fig.add_subplot(gs[r, 0], sharex=axes[0])
+        tt, vv = own[nm]
+        ax.plot(tt, vv, ".", ms=1.5)
+        if nm in ("theta", "psi"):
+            cross = [e for e in traj.events if (section is None or e.guard == section) and e.x_plus is not None
+                     and nm in model.desc["phases"][e.next_phase]["state"]]
+            ax.plot([e.t for e in cross],
+                    [e.x_plus[model.desc["phases"][e.next_phase]["state"].index(nm)] for e in cross],
+                    "rx", ms=6, label="Poincaré section (after flip)")
+            ax.legend(loc="upper right", fontsize=7)
+        ax.set_ylabel(f"{nm}" + (" [rad]" if nm in ("theta", "psi") else " [m]"))
+        axes.append(ax)
+        r += 1
+    if "phi" in model.desc.get("prescribed", {}):
+        ax = fig.add_subplot(gs[r, 0], sharex=axes[0])
+        p = traj.segments[0].p
+        A = p[model.param_index("A")]
+        tau = own.get("tau")
+        if tau:
+            ax.plot(tau[0], A * np.sin(np.array(tau[1])), lw=1)
+        ax.set_ylabel("phi [rad]")
+        axes.append(ax)
+        r += 1
+    axes[-1].set_xlabel("t [s]")
+    for ax in axes:
+        for te in ev_t:
+            ax.axvline(te, color="0.8", lw=0.5, zorder=0)
+    axp = fig.add_subplot(gs[:, 1])
+    if "theta" in own and "theta_dot" in own:
+        axp.plot(own["theta"][1], own["theta_dot"][1], ".", ms=1.2)
+        axp.set_xlabel("theta [rad]")
+        axp.set_ylabel("theta_dot [rad/s]")
+        axp.set_title("phase portrait (with flip)")
+    else:
+        axp.plot(base[:, 0], base[:, 1], lw=1)
+        axp.set_xlabel("x [m]")
+        axp.set_ylabel("y [m]")
+        axp.set_aspect("equal", adjustable="datalim")
+        axp.set_title("path of the body")
+    fig.suptitle(title or f"{model.desc['title']}: {len(ev_t)} section crossings, outcome {traj.outcome}")
+    fig.savefig(path)
+    plt.close(fig)
+    return path
