@@ -177,6 +177,7 @@ class Shooting:
         D[:, :ns] = np.array(self.section.to_jac(s, self.p_start))
         r = np.zeros(len(z))
         J = np.zeros((len(z), len(z)))
+        mono = np.array(self.section.to_jac(s, self.p_start))   # saltation product, as in monodromy()
         for j, (phase, guard, leap) in enumerate(self.sequence):
             p = self.sched(leap)
             flow = phase_flow(m, phase, "rk")
@@ -193,13 +194,46 @@ class Shooting:
             r[ns + j] = g
             J[ns + j] = dg @ Dm
             x = np.array(m.f(f"reset_{guard}")(xm, p)).ravel()
-            D = np.array(m.f(f"reset_{guard}_jac")(xm, p)) @ Dm
+            DR = np.array(m.f(f"reset_{guard}_jac")(xm, p))
+            D = DR @ Dm
+            denom = dg @ fe
+            if denom != 0.0:
+                mono = DR @ (np.eye(nx) - np.outer(fe, dg) / denom) @ Phi @ mono
         p_end = self.sched(self.sequence[-1][2])
         s_end = np.array(self.section.from_state(x, p_end)).ravel()
         r[:ns] = self.section.diff(s_end, s)
-        J[:ns] = np.array(self.section.from_jac(x, p_end)) @ D
+        Jf = np.array(self.section.from_jac(x, p_end))
+        J[:ns] = Jf @ D
         J[:ns, :ns] -= np.eye(ns)
+        self.monodromy = Jf @ mono
         return r, J
+
+    def newton(self, z0, tol, max_iterations):
+        """Newton on the exact Jacobian with a backtracking line search; None if it stalls."""
+        z = np.array(z0, dtype=float)
+        r, J = self.residual(z)
+        nr = np.max(np.abs(r))
+        for _ in range(max_iterations):
+            if not np.isfinite(nr):
+                return None
+            if nr <= tol:
+                return z
+            try:
+                step = np.linalg.solve(J, -r)
+            except np.linalg.LinAlgError:
+                return None
+            lam = 1.0
+            while lam > 1e-4:
+                zt = z + lam * step
+                rt, Jt = self.residual(zt)
+                nt = np.max(np.abs(rt))
+                if np.isfinite(nt) and nt < nr:
+                    break
+                lam *= 0.5
+            else:
+                return None
+            z, r, J, nr = zt, rt, Jt, nt
+        return z if nr <= tol else None
 
 
 def _sequence_of(tr, section):
@@ -258,20 +292,27 @@ def _shoot_from(model, section, sim, s0, p, period, controls, tol, max_iteration
     def fun(z):
         return sh.residual(np.array(z, dtype=float))
 
-    sol = optimize.root(fun, z0, jac=True, method="hybr", options={"xtol": 1e-13, "maxfev": 40 * max_iterations})
-    if not sol.success or np.max(np.abs(sol.fun)) > tol:
-        sol = optimize.root(fun, z0, jac=True, method="lm",
-                            options={"xtol": 1e-14, "ftol": 1e-14, "maxiter": 100 * max_iterations})
-    if not np.all(np.isfinite(sol.x)) or np.max(np.abs(sol.fun)) > tol:
-        raise NoOrbit(f"shooting did not converge (residual {np.max(np.abs(sol.fun)):.2e})")
+    z = sh.newton(z0, tol, max_iterations)
+    if z is None:
+        # damped fallbacks: Powell's hybrid method, then Levenberg-Marquardt
+        sol = optimize.root(fun, z0, jac=True, method="hybr", options={"xtol": 1e-13, "maxfev": 40 * max_iterations})
+        if not sol.success or np.max(np.abs(sol.fun)) > tol:
+            sol = optimize.root(fun, z0, jac=True, method="lm",
+                                options={"xtol": 1e-14, "ftol": 1e-14, "maxiter": 100 * max_iterations})
+        if not np.all(np.isfinite(sol.x)) or np.max(np.abs(sol.fun)) > tol:
+            raise NoOrbit(f"shooting did not converge (residual {np.max(np.abs(sol.fun)):.2e})")
+        z = sol.x
+        sh.residual(z)
     ns = len(section.state_names)
-    if np.any(sol.x[ns:] <= 0):
+    if np.any(z[ns:] <= 0):
         raise NoOrbit("shooting converged to a phase of non-positive duration")
-    s_star = section.wrap(sol.x[:ns])
-    return orbit_at(model, section, s_star, p, period, controls, sim, expected=seq, durations=sol.x[ns:])
+    s_star = section.wrap(z[:ns])
+    return orbit_at(model, section, s_star, p, period, controls, sim, expected=seq, durations=z[ns:],
+                    monodromy_matrix=sh.monodromy)
 
 
-def orbit_at(model, section, s, p, period=1, controls=None, sim=None, expected=None, durations=None):
+def orbit_at(model, section, s, p, period=1, controls=None, sim=None, expected=None, durations=None,
+             monodromy_matrix=None):
     """Verify a periodic point by event-located simulation and compute its quantities."""
     sim = sim or Simulator(model)
     sched = _schedule(model, p, controls)
@@ -288,7 +329,7 @@ def orbit_at(model, section, s, p, period=1, controls=None, sim=None, expected=N
     gap = np.linalg.norm(section.diff(res.s, s))
     if gap > 1e-7 * max(1.0, np.linalg.norm(s)):
         raise NoOrbit(f"the point is not periodic (gap {gap:.2e})")
-    DP = monodromy(model, section, tr, s, p_start)
+    DP = monodromy(model, section, tr, s, p_start) if monodromy_matrix is None else monodromy_matrix
     mult = np.linalg.eigvals(DP)
     mult = mult[np.argsort(-np.abs(mult))]
     # points of the orbit on the section, climbs, times, work
