@@ -228,10 +228,8 @@ def test_cvodes_matches_scipy_and_rk(name):
 @pytest.mark.parametrize("name", ["dsac", "parkourbot"])
 def test_each_phase_duration_matches_scipy_to_1e10_of_phase(name):
     """Phase by phase from the same start state: duration to 1e-10 of the phase length."""
-    from planner.hybrid import Simulator
     m, p, sec, s, x0 = gait(name)
     tr, _ = runs(name)
-    sim = Simulator(m)
     ref = RefSim(m)
     G = m.desc["guards"]
     worst = 0.0
@@ -245,7 +243,6 @@ def test_each_phase_duration_matches_scipy_to_1e10_of_phase(name):
         worst = max(worst, abs(t_r - dur) / dur)
         print(f"{name} {phase} -> {e.guard}: duration {dur:.12f}, scipy {t_r:.12f}, rel {abs(t_r - dur) / dur:.2e}")
         t_prev, x, phase = e.t, e.x_plus, e.next_phase
-    del sim
     assert worst < 1e-10, (f"{name}: planner phase durations are off by {worst:.2e} of the phase "
                            "(fixed step = time scale / 12 too coarse for this model)")
 
@@ -316,6 +313,26 @@ def test_slip_apex_and_touchdown_times_closed_form():
         assert abs(D - T) < 1e-10 * D, (D, T)
         seen["touchdown"] += 1
     assert seen == {"apex": 4, "touchdown": 4}
+
+
+@pytest.mark.parametrize("name", ["dsac", "parkourbot"])
+def test_random_section_states_match_scipy(name, full):
+    """Section states around the gait (+-20 %): same events, times and outcome as scipy over
+    3 leaps (4 states; 40 with --full)."""
+    from planner.hybrid import Simulator
+    m, p, sec, s, x0 = gait(name)
+    r = np.random.default_rng(11)
+    n = 40 if full else 4
+    sim = Simulator(m)
+    for _ in range(n):
+        sk = s * (1 + 0.2 * r.uniform(-1, 1, len(s)))
+        xk = _vec(sec.to_state(sk, p))
+        tr = sim.simulate(xk, sec.phase, p, stop_guard=sec.guard, stops=3, record=False)
+        ev, out, _ = RefSim(m).simulate(xk, sec.phase, p, sec.guard, 3)
+        assert tr.outcome == out, (sk, tr.outcome, out)
+        assert [e.guard for e in tr.events] == [e.guard for e in ev], sk
+        dt = max(abs(a.t - b.t) for a, b in zip(ev, tr.events))
+        assert dt < 1e-8 * max(1.0, ev[-1].t), (sk, dt)
 
 
 # ======================================================================================

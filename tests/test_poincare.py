@@ -118,8 +118,8 @@ def test_parkourbot_period2_alternating_controls():
     assert o.period == 2 and len(o.points) == 2
     print(f"ParkourBot period-2 (zeta0_hat 0.87/0.90, psi0 30 deg): points {np.round(o.points, 6).tolist()}, "
           f"multipliers {np.round(o.multipliers, 6)}, max |mu| {o.max_abs_multiplier:.4f} (thesis 0.8652)")
-    # the two points are a genuine 2-cycle of the alternating maps
-    from planner.poincare import poincare_map, _schedule
+    # two distinct points (that they are the crossings of one 2-cycle is checked against
+    # scipy in test_fixed_point_is_periodic_for_scipy_reference)
     s0, s1 = (np.array(q) for q in o.points)
     assert np.linalg.norm(s0 - s1) > 1e-4
     assert o.stable == (o.max_abs_multiplier < 1)
@@ -412,7 +412,7 @@ def test_cli_fixed_point_json():
     assert abs(obj["max_abs_multiplier"] - amax) < 1e-12
     assert obj["stable"] is True and abs(amax - 0.842) < 5e-3
     # complex multipliers come in conjugate pairs
-    zs = sorted(complex(a, b) for a, b in mus if abs(b) > 1e-12) if False else [complex(a, b) for a, b in mus]
+    zs = [complex(a, b) for a, b in mus]
     assert np.allclose(np.sort_complex(np.array(zs)), np.sort_complex(np.conj(np.array(zs))))
     assert obj["params"]["I1"] == 1e-3 and obj["params"]["omega"] == 10.0
     assert obj["flight_time"] > 0 and obj["stance_time"] > 0 and obj["work"] > 0
