@@ -108,14 +108,50 @@ def _summary(model):
 
 
 def cmd_run(args):
-    """The main job on the built-in defaults."""
+    """The main job on the built-in defaults: derive, summarise, find the gaits, draw them."""
+    import os
+
     from modelgen.emit import write_model
     from modelgen.spec import model_names
+    from planner.model import load_model
+    from planner.plots import plot_trajectory
+    from planner.poincare import NoOrbit, find_fixed_point, poincare_map
+
     t = time.perf_counter()
     for name in model_names():
         write_model(name)
     print(f"derived {len(model_names())} models in {time.perf_counter() - t:.1f} s", file=sys.stderr)
     print(_summary("dsac"))
+    os.makedirs(args.out, exist_ok=True)
+    rows = []
+    for model, section in (("dsac", "release"), ("parkourbot", "touchdown")):
+        m = load_model(model)
+        p = m.default_params()
+        try:
+            orbit = find_fixed_point(m, section, p)
+        except NoOrbit as exc:
+            rows.append((model, "-", str(exc)))
+            continue
+        res = poincare_map(m, orbit_section(m, section), orbit.points[0], p, leaps=6, record=True)
+        fig = os.path.join(args.out, f"{model}_gait.png")
+        plot_trajectory(m, res.trajectory, fig, section=m.desc["sections"][section]["guard"],
+                        title=f"{m.desc['title']}: period-1 gait at the thesis defaults, 6 leaps")
+        pt = ", ".join(f"{n}={v:.4g}" for n, v in zip(orbit.state_names, orbit.points[0]))
+        eff = "" if orbit.efficiency is None else f"{orbit.efficiency:.3g}"
+        rows.append((model, pt, f"{orbit.max_abs_multiplier:.4f}", "yes" if orbit.stable else "no",
+                     f"{orbit.climb_per_leap * 1e3:.3f}", f"{orbit.flight_time:.4f}", f"{orbit.stance_time:.4f}",
+                     f"{orbit.work:.4g}" if orbit.work else "", eff, fig))
+    print("\ngaits at the thesis defaults (Table 3.1, Table 5.1 with psi0 = 30 deg, zeta0_hat = 0.93):")
+    head = ("model", "section point", "max|mu|", "stable", "climb/leap [mm]", "flight [s]", "stance [s]",
+            "work [J]", "efficiency", "figure")
+    print(" | ".join(head))
+    for r in rows:
+        print(" | ".join(r))
+
+
+def orbit_section(m, name):
+    from planner.poincare import Section
+    return Section(m, name)
 
 
 def _split_controls(model, settings):
@@ -341,6 +377,7 @@ def build_parser():
     s.set_defaults(func=cmd_params)
 
     s = sub.add_parser("run", help="the main job on the built-in default model")
+    s.add_argument("--out", default="climb-out", help="folder for the figures")
     s.set_defaults(func=cmd_run)
 
     s = sub.add_parser("fixed-point", help="periodic orbit of a Poincare map by shooting, with exact multipliers")

@@ -121,6 +121,10 @@ class Builder:
             pw = [t * c(S(j + "_dot")) for t, j in zip(tq, spec.prescribed)]
             self.add(f"{ph.name}_motor", [x, P], ["x", "p"], [ca.vertcat(*tq), ca.vertcat(*pw)], ["torque", "power"],
                      "torque of each prescribed joint by inverse dynamics (Eq 3.18-3.21) and its power tau*phi_dot")
+        ts = spec.phases[ph.name].time_scale
+        if ts is not None:
+            self.add(f"{ph.name}_time_scale", [P], ["p"], [SympyToCasadi(dict(self.penv))(ts)], ["t_scale"],
+                     f"fastest time scale of phase {ph.name}: sets the integration step")
         md = spec.phases[ph.name].max_duration
         if md is not None:
             self.add(f"{ph.name}_max_duration", [P], ["p"], [SympyToCasadi(dict(self.penv))(md)], ["T_max"],
@@ -242,6 +246,12 @@ class Builder:
             back = [c(S(nm)) for nm in sec.state]
             self.add(f"section_{sname}_from_state", [x, self.p], ["x", "p"], [ca.vertcat(*back)], ["s"],
                      f"coordinates of section {sname} of a {phname} state")
+            if sec.search:
+                cp = SympyToCasadi(dict(self.penv))
+                lo = [cp(sec.search[n][0]) if n in sec.search else ca.SX(0) for n in sec.state]
+                hi = [cp(sec.search[n][1]) if n in sec.search else ca.SX(0) for n in sec.state]
+                self.add(f"section_{sname}_search_box", [self.p], ["p"], [ca.vertcat(*lo), ca.vertcat(*hi)],
+                         ["low", "high"], f"box of section {sname} where fixed-point searches start")
             out[sname] = phname
         return out
 

@@ -81,6 +81,7 @@ class Phase:
     description: str = ""
     timeout_outcome: str = ""  # outcome when no guard fires within max_duration
     max_duration: object = None  # sympy expr of parameters (seconds)
+    time_scale: object = None    # fastest time scale of the phase (sets the integration step)
 
 
 @dataclass
@@ -121,6 +122,7 @@ class Section:
     fixed: dict
     clock_value: sp.Expr | None
     description: str = ""
+    search: dict = field(default_factory=dict)  # state name -> (low, high) exprs of parameters
 
 
 @dataclass
@@ -373,6 +375,9 @@ def load_spec(path) -> Spec:
                 out.append(Coordinate(cname, cd["unit"], dim, cd.get("description", "")))
         phases[phname] = Phase(phname, list(phd.get("contacts", [])), pcoords or list(coords), anchors, {},
                                phd.get("description", ""), phd.get("timeout_outcome", f"no_event_in_{phname}"))
+        if "time_scale" in phd:
+            phases[phname].time_scale = r.expr(key + ".time_scale", phd["time_scale"],
+                                               allowed={pp.name: pp for pp in params}, unit=time_dim)
         if "max_duration" in phd:
             phases[phname].max_duration = r.expr(key + ".max_duration", phd["max_duration"],
                                                  allowed={pp.name: pp for pp in params}, unit=time_dim)
@@ -523,7 +528,13 @@ def load_spec(path) -> Spec:
             r.fail(key + ".state", "expected a list of state names")
         fixed = {n: r.expr(f"{key}.fixed.{n}", e, unit=r.dims.get(n)) for n, e in r.table(key + ".fixed", sd.get("fixed")).items()}
         cv = r.expr(key + ".clock_value", sd["clock_value"], unit=_d(ANGLE)) if "clock_value" in sd else None
-        sections[sname] = Section(sname, sd["guard"], state, fixed, cv, sd.get("description", ""))
+        search = {}
+        for n, rng in r.table(key + ".search", sd.get("search")).items():
+            if n not in state or not isinstance(rng, list) or len(rng) != 2:
+                r.fail(f"{key}.search.{n}", "expected [low, high] for a state of the section")
+            search[n] = tuple(r.expr(f"{key}.search.{n}", v, allowed={pp.name: pp for pp in params}, unit=r.dims[n])
+                              for v in rng)
+        sections[sname] = Section(sname, sd["guard"], state, fixed, cv, sd.get("description", ""), search)
 
     sc = r.table("scales", raw.get("scales"), required=True)
     pdims = {p.name: p.dim for p in params}

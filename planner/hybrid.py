@@ -50,10 +50,12 @@ class Trajectory:
 
 
 def _crossed(g_prev, g_next, direction):
+    # a guard that starts exactly on zero and moves to the far side has crossed
+    # (the DSAC tip starts on the take-off wall: moving into it is a fall-back)
     if direction > 0:
-        return g_prev < 0.0 <= g_next
+        return (g_prev < 0.0 <= g_next) or (g_prev == 0.0 < g_next)
     if direction < 0:
-        return g_prev > 0.0 >= g_next
+        return (g_prev > 0.0 >= g_next) or (g_prev == 0.0 > g_next)
     return g_prev * g_next < 0.0 or (g_prev != 0.0 and g_next == 0.0)
 
 
@@ -226,7 +228,6 @@ class Simulator:
             flow = phase_flow(model, phase, self.method)
             xa = np.r_[x, 0.0] if flow.has_work else x
             name, t, xe, (ts, xs) = self.run_phase(phase, xa, p, t, active_all, friction, record, disarm)
-            disarm = set()
             if record:
                 traj.segments.append(Segment(phase, np.array(ts), np.array(xs), p))
             work = float(xe[-1]) if flow.has_work else 0.0
@@ -247,6 +248,9 @@ class Simulator:
                 traj.outcome, traj.message = "integration_failed", f"reset {name} gave a non-finite state"
                 return traj
             traj.events.append(Event(t, name, phase, nxt, xm, xp, p, work))
+            # a section event continues the same phase on the guard's surface: it must
+            # leave that surface before it can fire again
+            disarm = {name} if nxt == phase else set()
             x, phase = xp, nxt
             if name == stop_guard:
                 count += 1

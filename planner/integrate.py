@@ -94,7 +94,8 @@ class PhaseFlow:
         self.guard_map = self.guard_values.map(K) if gv else None
 
     def time_step(self, p):
-        ts = float(self.model.f("scales")(p)[1])
+        f = self.model.functions.get(f"{self.phase}_time_scale")
+        ts = float(f(p)) if f is not None else float(self.model.f("scales")(p)[1])
         return ts / STEPS_PER_TIME_SCALE
 
     def max_duration(self, p):

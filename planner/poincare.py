@@ -197,8 +197,10 @@ class Shooting:
             DR = np.array(m.f(f"reset_{guard}_jac")(xm, p))
             D = DR @ Dm
             denom = dg @ fe
-            if denom != 0.0:
-                mono = DR @ (np.eye(nx) - np.outer(fe, dg) / denom) @ Phi @ mono
+            # a grazing event (denom = 0) has no saltation; Newton moves on, the final
+            # orbit is checked for transversality in monodromy()
+            proj = np.eye(nx) - np.outer(fe, dg) / denom if denom != 0.0 else np.eye(nx)
+            mono = DR @ proj @ Phi @ mono
         p_end = self.sched(self.sequence[-1][2])
         s_end = np.array(self.section.from_state(x, p_end)).ravel()
         r[:ns] = self.section.diff(s_end, s)
@@ -256,12 +258,17 @@ def find_fixed_point(model, section_name, p, period=1, guesses=None, controls=No
     section = Section(model, section_name)
     sim = Simulator(model)
     if guesses is None or len(guesses) == 0:
-        guesses = default_guesses(model, section, p)
+        guesses = default_guesses(model, section, p, sim=sim)
+        if not guesses:
+            raise NoOrbit(f"no period-{period} orbit of {model.name} on section {section_name}: "
+                          "no point of the search box completes a single map")
     reasons = []
     for g in guesses:
-        s = section.wrap(np.asarray(g, dtype=float))
-        if len(s) != len(section.state_names):
-            raise ModelError(f"--guess needs {len(section.state_names)} values ({', '.join(section.state_names)})")
+        g = np.asarray(g, dtype=float).ravel()
+        if len(g) != len(section.state_names) or not np.all(np.isfinite(g)):
+            raise ModelError(f"a guess needs {len(section.state_names)} finite values "
+                             f"({', '.join(section.state_names)}), got {len(g)}")
+        s = section.wrap(g)
         # settle on the attractor (if any) first: a few map iterations
         settled = s
         for _ in range(warmup):
@@ -368,20 +375,25 @@ def _height(model, phase, x, p):
     return float(base[names.index("y")]) if "y" in names else 0.0
 
 
-def default_guesses(model, section, p):
-    """Starting points spread over the section (thesis ranges for the DSAC)."""
-    names = section.state_names
-    if model.name == "dsac":
-        pts = []
-        for th in (0.5, 0.3, 0.8):
-            for tau in np.linspace(0, 2 * np.pi, 6, endpoint=False):
-                pts.append([th, -2.0, tau][:len(names)] if len(names) == 3 else [th, -2.0])
-        return pts
-    if model.name == "parkourbot":
-        return [[0.5, 0.2], [0.5, -0.2], [0.8, 0.0], [0.3, 0.0]]
-    if model.name == "slip_hopper":
-        return [[1.0], [0.98], [1.02]]
-    return [np.zeros(len(names))]
+def default_guesses(model, section, p, samples=128, keep=6, sim=None):
+    """Starting points for a search: a deterministic Sobol sample of the section's search
+    box (from the spec), ranked by how little one map moves them."""
+    box = model.functions.get(f"section_{section.name}_search_box")
+    ns = len(section.state_names)
+    if box is None:
+        return [np.zeros(ns)]
+    lo, hi = (np.array(v).ravel() for v in box(p))
+    from scipy.stats import qmc
+    pts = qmc.scale(qmc.Sobol(ns, scramble=True, seed=7).random(samples), lo, hi) if ns > 1 \
+        else lo + (hi - lo) * (np.arange(samples) + 0.5)[:, None] / samples
+    sim = sim or Simulator(model)
+    ranked = []
+    for s in pts:
+        r = poincare_map(model, section, s, p, sim=sim)
+        if r.ok:
+            ranked.append((float(np.linalg.norm(section.diff(r.s, s) / np.maximum(hi - lo, 1e-12))), tuple(s)))
+    ranked.sort()
+    return [np.array(s) for _d, s in ranked[:keep]]
 
 
 def orbit_to_dict(model, orbit: Orbit) -> dict:

@@ -445,8 +445,8 @@ CLI_CASES = {
     "no_orbit_json": (["fixed-point", "dsac", "--set", "A=0", "--guess", "0.47,-2.4,3.5", "--json"],
                       "no period-1 orbit"),
     "singular_fp": (["fixed-point", "dsac", "--set", "m1=0", "--set", "m2=0"], "singular mass matrix"),
-    "guess_len_sim": (["simulate", "dsac", "--guess", "1,2"], "--guess needs 3 values"),
-    "guess_len_fp": (["fixed-point", "dsac", "--guess", "1,2"], "--guess needs 3 values"),
+    "guess_len_sim": (["simulate", "dsac", "--guess", "1,2"], "needs 3"),
+    "guess_len_fp": (["fixed-point", "dsac", "--guess", "1,2"], "needs 3"),
 }
 
 

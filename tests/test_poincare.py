@@ -24,6 +24,9 @@ from conftest import ROOT, model
 from test_hybrid import DSAC_GUESS, DSAC_SET, PK_GUESS, RefSim, _vec, slip_params
 
 PY = sys.executable
+# Sec 6.1 as printed: g = 0.98 m/s^2 (the spec's default is 9.81, the reading that reproduces
+# Fig 6.3-6.6); E for an apex at 1 m with x_dot = 4.7 m/s at that g
+PRINTED_G = {"g": 0.98, "E": 0.5 * 80 * 4.7 ** 2 + 80 * 0.98 * 1.0}
 DEG = math.pi / 180
 # Fig 5.6b: period-2 gait with alternating leg lengths, psi0 = 30 deg on both legs
 PK2_CONTROLS = [{"zeta0_hat": 0.87, "psi0": 30 * DEG}, {"zeta0_hat": 0.90, "psi0": 30 * DEG}]
@@ -51,7 +54,7 @@ def orbit(name):
         return m, p, Section(m, "apex"), None, find_fixed_point(m, "apex", p, guesses=[[0.95]])
     if name == "slip_default":
         m = model("slip_hopper")
-        p = m.default_params()
+        p = m.with_params(PRINTED_G)
         # root by bracketing (independent of the shooting), quantities from orbit_at
         from planner.poincare import orbit_at
         sec = Section(m, "apex")
@@ -155,7 +158,7 @@ def _slip_default_root():
     from scipy.optimize import brentq
     from planner.poincare import Section, poincare_map
     m = model("slip_hopper")
-    p = m.default_params()
+    p = m.with_params(PRINTED_G)
     sec = Section(m, "apex")
     return brentq(lambda y: poincare_map(m, sec, [y], p).s[0] - y, 10.3, 10.8, xtol=1e-14)
 
@@ -164,7 +167,7 @@ def test_slip_default_fixed_point_from_nearby_guess():
     """Shooting from y = 10.6 (the root is 10.6288) must find it or say NoOrbit, never crash."""
     from planner.poincare import NoOrbit, find_fixed_point
     m = model("slip_hopper")
-    p = m.default_params()
+    p = m.with_params(PRINTED_G)
     y_star = _slip_default_root()
     o = find_fixed_point(m, "apex", p, guesses=[[10.6]])
     assert abs(o.points[0][0] - y_star) < 1e-9

@@ -605,6 +605,27 @@ int dsac_section_phase_from_state_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define dsac_section_phase_from_state_SZ_RES 1
 #define dsac_section_phase_from_state_SZ_IW 0
 #define dsac_section_phase_from_state_SZ_W 0
+int dsac_section_phase_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_section_phase_search_box_alloc_mem(void);
+int dsac_section_phase_search_box_init_mem(int mem);
+void dsac_section_phase_search_box_free_mem(int mem);
+int dsac_section_phase_search_box_checkout(void);
+void dsac_section_phase_search_box_release(int mem);
+void dsac_section_phase_search_box_incref(void);
+void dsac_section_phase_search_box_decref(void);
+casadi_int dsac_section_phase_search_box_n_in(void);
+casadi_int dsac_section_phase_search_box_n_out(void);
+casadi_real dsac_section_phase_search_box_default_in(casadi_int i);
+const char* dsac_section_phase_search_box_name_in(casadi_int i);
+const char* dsac_section_phase_search_box_name_out(casadi_int i);
+const casadi_int* dsac_section_phase_search_box_sparsity_in(casadi_int i);
+const casadi_int* dsac_section_phase_search_box_sparsity_out(casadi_int i);
+int dsac_section_phase_search_box_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_section_phase_search_box_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_section_phase_search_box_SZ_ARG 1
+#define dsac_section_phase_search_box_SZ_RES 2
+#define dsac_section_phase_search_box_SZ_IW 0
+#define dsac_section_phase_search_box_SZ_W 0
 int dsac_section_phase_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_section_phase_to_state_alloc_mem(void);
 int dsac_section_phase_to_state_init_mem(int mem);
@@ -647,6 +668,27 @@ int dsac_section_release_from_state_work_bytes(casadi_int *sz_arg, casadi_int* s
 #define dsac_section_release_from_state_SZ_RES 1
 #define dsac_section_release_from_state_SZ_IW 0
 #define dsac_section_release_from_state_SZ_W 0
+int dsac_section_release_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_section_release_search_box_alloc_mem(void);
+int dsac_section_release_search_box_init_mem(int mem);
+void dsac_section_release_search_box_free_mem(int mem);
+int dsac_section_release_search_box_checkout(void);
+void dsac_section_release_search_box_release(int mem);
+void dsac_section_release_search_box_incref(void);
+void dsac_section_release_search_box_decref(void);
+casadi_int dsac_section_release_search_box_n_in(void);
+casadi_int dsac_section_release_search_box_n_out(void);
+casadi_real dsac_section_release_search_box_default_in(casadi_int i);
+const char* dsac_section_release_search_box_name_in(casadi_int i);
+const char* dsac_section_release_search_box_name_out(casadi_int i);
+const casadi_int* dsac_section_release_search_box_sparsity_in(casadi_int i);
+const casadi_int* dsac_section_release_search_box_sparsity_out(casadi_int i);
+int dsac_section_release_search_box_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_section_release_search_box_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_section_release_search_box_SZ_ARG 1
+#define dsac_section_release_search_box_SZ_RES 2
+#define dsac_section_release_search_box_SZ_IW 0
+#define dsac_section_release_search_box_SZ_W 0
 int dsac_section_release_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_section_release_to_state_alloc_mem(void);
 int dsac_section_release_to_state_init_mem(int mem);

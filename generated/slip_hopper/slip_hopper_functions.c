@@ -64,6 +64,8 @@ extern "C" {
 #define casadi_f38 CASADI_PREFIX(f38)
 #define casadi_f39 CASADI_PREFIX(f39)
 #define casadi_f4 CASADI_PREFIX(f4)
+#define casadi_f40 CASADI_PREFIX(f40)
+#define casadi_f41 CASADI_PREFIX(f41)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
@@ -3183,8 +3185,119 @@ CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_from_state_work_bytes(casadi_i
   return 0;
 }
 
-/* slip_hopper_section_apex_to_state:(s,p[7])->(x[4]) */
+/* slip_hopper_section_apex_search_box:(p[7])->(low,high) */
 static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0]? arg[0][5] : 0;
+  a1=arg[0]? arg[0][1] : 0;
+  a2=arg[0]? arg[0][4] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=9.9900000000000000e-01;
+  a1=arg[0]? arg[0][6] : 0;
+  a0=(a0*a1);
+  a1=arg[0]? arg[0][3] : 0;
+  a0=(a0/a1);
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0/a1);
+  if (res[1]!=0) res[1][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f29(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_search_box_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_search_box_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_section_apex_search_box_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_search_box_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_section_apex_search_box_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_section_apex_search_box_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_section_apex_search_box_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_section_apex_search_box_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_section_apex_search_box_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_section_apex_search_box_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_section_apex_search_box_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_section_apex_search_box_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "low";
+    case 1: return "high";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_section_apex_search_box_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_section_apex_search_box_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_search_box_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_search_box_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* slip_hopper_section_apex_to_state:(s,p[7])->(x[4]) */
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3211,7 +3324,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_to_state_alloc_mem(void) {
@@ -3298,7 +3411,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_to_state_work_bytes(casadi_int
 }
 
 /* slip_hopper_stance_base:(x[6],p[7])->(base[4]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3330,7 +3443,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_base_alloc_mem(void) {
@@ -3417,7 +3530,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_base_work_bytes(casadi_int *sz_arg, 
 }
 
 /* slip_hopper_stance_bias:(x[6],p[7])->(h[2]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3456,7 +3569,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_bias_alloc_mem(void) {
@@ -3543,7 +3656,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_bias_work_bytes(casadi_int *sz_arg, 
 }
 
 /* slip_hopper_stance_contact_force:(x[6],p[7])->(lambda[2],lambda_nt[2]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3571,7 +3684,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_contact_force_alloc_mem(void) {
@@ -3660,7 +3773,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_contact_force_work_bytes(casadi_int 
 }
 
 /* slip_hopper_stance_energy:(x[6],p[7])->(E) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3704,7 +3817,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_energy_alloc_mem(void) {
@@ -3791,7 +3904,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_energy_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_stance_kinematics:(x[6],p[7])->(bodies[6]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3826,7 +3939,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_kinematics_alloc_mem(void) {
@@ -3913,7 +4026,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_kinematics_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_stance_mass_matrix:(x[6],p[7])->(M[2x2]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3931,7 +4044,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f36(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_mass_matrix_alloc_mem(void) {
@@ -4018,7 +4131,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_mass_matrix_work_bytes(casadi_int *s
 }
 
 /* slip_hopper_stance_max_duration:(p[7])->(T_max) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4034,7 +4147,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_max_duration_alloc_mem(void) {
@@ -4119,7 +4232,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_max_duration_work_bytes(casadi_int *
 }
 
 /* slip_hopper_stance_rhs:(x[6],p[7])->(xdot[6x1,4nz]) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4166,7 +4279,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_alloc_mem(void) {
@@ -4253,7 +4366,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_stance_rhs_nd:(xhat[6],groups[4])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4297,7 +4410,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_nd_alloc_mem(void) {
@@ -4386,7 +4499,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_nd_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_stance_state_scale:(p[7])->(scale[6]) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4408,7 +4521,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_state_scale_alloc_mem(void) {
@@ -4485,6 +4598,105 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_state_scale_work(casadi_int *sz_arg,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_state_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* slip_hopper_stance_time_scale:(p[7])->(t_scale) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a0=(a0/a1);
+  a0=sqrt(a0);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_time_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f41(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_time_scale_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_time_scale_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_stance_time_scale_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_time_scale_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_stance_time_scale_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_stance_time_scale_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_stance_time_scale_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_stance_time_scale_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_stance_time_scale_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_stance_time_scale_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_time_scale_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_time_scale_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "t_scale";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_time_scale_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_time_scale_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_time_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_time_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);

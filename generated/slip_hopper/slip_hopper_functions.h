@@ -626,6 +626,27 @@ int slip_hopper_section_apex_from_state_work_bytes(casadi_int *sz_arg, casadi_in
 #define slip_hopper_section_apex_from_state_SZ_RES 1
 #define slip_hopper_section_apex_from_state_SZ_IW 0
 #define slip_hopper_section_apex_from_state_SZ_W 0
+int slip_hopper_section_apex_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int slip_hopper_section_apex_search_box_alloc_mem(void);
+int slip_hopper_section_apex_search_box_init_mem(int mem);
+void slip_hopper_section_apex_search_box_free_mem(int mem);
+int slip_hopper_section_apex_search_box_checkout(void);
+void slip_hopper_section_apex_search_box_release(int mem);
+void slip_hopper_section_apex_search_box_incref(void);
+void slip_hopper_section_apex_search_box_decref(void);
+casadi_int slip_hopper_section_apex_search_box_n_in(void);
+casadi_int slip_hopper_section_apex_search_box_n_out(void);
+casadi_real slip_hopper_section_apex_search_box_default_in(casadi_int i);
+const char* slip_hopper_section_apex_search_box_name_in(casadi_int i);
+const char* slip_hopper_section_apex_search_box_name_out(casadi_int i);
+const casadi_int* slip_hopper_section_apex_search_box_sparsity_in(casadi_int i);
+const casadi_int* slip_hopper_section_apex_search_box_sparsity_out(casadi_int i);
+int slip_hopper_section_apex_search_box_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int slip_hopper_section_apex_search_box_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define slip_hopper_section_apex_search_box_SZ_ARG 1
+#define slip_hopper_section_apex_search_box_SZ_RES 2
+#define slip_hopper_section_apex_search_box_SZ_IW 0
+#define slip_hopper_section_apex_search_box_SZ_W 0
 int slip_hopper_section_apex_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int slip_hopper_section_apex_to_state_alloc_mem(void);
 int slip_hopper_section_apex_to_state_init_mem(int mem);
@@ -857,6 +878,27 @@ int slip_hopper_stance_state_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define slip_hopper_stance_state_scale_SZ_RES 1
 #define slip_hopper_stance_state_scale_SZ_IW 0
 #define slip_hopper_stance_state_scale_SZ_W 0
+int slip_hopper_stance_time_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int slip_hopper_stance_time_scale_alloc_mem(void);
+int slip_hopper_stance_time_scale_init_mem(int mem);
+void slip_hopper_stance_time_scale_free_mem(int mem);
+int slip_hopper_stance_time_scale_checkout(void);
+void slip_hopper_stance_time_scale_release(int mem);
+void slip_hopper_stance_time_scale_incref(void);
+void slip_hopper_stance_time_scale_decref(void);
+casadi_int slip_hopper_stance_time_scale_n_in(void);
+casadi_int slip_hopper_stance_time_scale_n_out(void);
+casadi_real slip_hopper_stance_time_scale_default_in(casadi_int i);
+const char* slip_hopper_stance_time_scale_name_in(casadi_int i);
+const char* slip_hopper_stance_time_scale_name_out(casadi_int i);
+const casadi_int* slip_hopper_stance_time_scale_sparsity_in(casadi_int i);
+const casadi_int* slip_hopper_stance_time_scale_sparsity_out(casadi_int i);
+int slip_hopper_stance_time_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int slip_hopper_stance_time_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define slip_hopper_stance_time_scale_SZ_ARG 1
+#define slip_hopper_stance_time_scale_SZ_RES 1
+#define slip_hopper_stance_time_scale_SZ_IW 0
+#define slip_hopper_stance_time_scale_SZ_W 0
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

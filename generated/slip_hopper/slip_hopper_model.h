@@ -11,7 +11,7 @@
 #define SLIP_HOPPER_P_m 0 /* kg: body mass */
 #define SLIP_HOPPER_P_l0 1 /* m: leg rest length (zeta0 in Eq 6.2) */
 #define SLIP_HOPPER_P_k 2 /* N/m: leg stiffness */
-#define SLIP_HOPPER_P_g 3 /* m/s^2: gravitational acceleration */
+#define SLIP_HOPPER_P_g 3 /* m/s^2: gravitational acceleration (Sec 6.1 prints 0.98; only 9.81 reproduces Fig 6.3-6.6, see docs/reproduction.md) */
 #define SLIP_HOPPER_P_alpha0 4 /* rad: landing leg angle from the ground (68 deg, Fig 6.3) */
 #define SLIP_HOPPER_P_dy 5 /* m: ground height (a step down is negative) */
 #define SLIP_HOPPER_P_E 6 /* J: total mechanical energy of the apex map (apex at 1 m with x_dot = 4.7 m/s) */
@@ -20,10 +20,10 @@ static const double slip_hopper_default_params[SLIP_HOPPER_N_PARAMS] = {
     80.0, /* m */
     1.0, /* l0 */
     20000.0, /* k */
-    0.98, /* g */
+    9.81, /* g */
     1.1868238913561442, /* alpha0 */
     0.0, /* dy */
-    962.0 /* E */
+    1668.4 /* E */
 };
 
 #define SLIP_HOPPER_FLIGHT_NX 4
