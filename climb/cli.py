@@ -127,18 +127,27 @@ def cmd_run(args):
     for model, section in (("dsac", "release"), ("parkourbot", "touchdown")):
         m = load_model(model)
         p = m.default_params()
+        strict = True
         try:
             orbit = find_fixed_point(m, section, p)
         except NoOrbit as exc:
-            rows.append((model, "-", str(exc)))
-            continue
-        res = poincare_map(m, orbit_section(m, section), orbit.points[0], p, leaps=6, record=True)
+            print(f"{model}: {exc}; retrying with the thesis's contact reading (--thesis-contact)",
+                  file=sys.stderr)
+            strict = False
+            try:
+                orbit = find_fixed_point(m, section, p, strict_entry=False)
+            except NoOrbit as exc2:
+                rows.append((model, "-", str(exc2)))
+                continue
+        model_label = model if strict else model + " (thesis contact)"
+        res = poincare_map(m, orbit_section(m, section), orbit.points[0], p, leaps=6, record=True,
+                           strict_entry=strict)
         fig = os.path.join(args.out, f"{model}_gait.png")
         plot_trajectory(m, res.trajectory, fig, section=m.desc["sections"][section]["guard"],
                         title=f"{m.desc['title']}: period-1 gait at the thesis defaults, 6 leaps")
         pt = ", ".join(f"{n}={v:.4g}" for n, v in zip(orbit.state_names, orbit.points[0]))
         eff = "" if orbit.efficiency is None else f"{orbit.efficiency:.3g}"
-        rows.append((model, pt, f"{orbit.max_abs_multiplier:.4f}", "yes" if orbit.stable else "no",
+        rows.append((model_label, pt, f"{orbit.max_abs_multiplier:.4f}", "yes" if orbit.stable else "no",
                      f"{orbit.climb_per_leap * 1e3:.3f}", f"{orbit.flight_time:.4f}", f"{orbit.stance_time:.4f}",
                      f"{orbit.work:.4g}" if orbit.work else "", eff, fig))
     print("\ngaits at the thesis defaults (Table 3.1, Table 5.1 with psi0 = 30 deg, zeta0_hat = 0.93):")
@@ -209,7 +218,8 @@ def cmd_fixed_point(args):
     if controls and period % 2:
         raise CliError("alternating _L/_R controls need an even --period")
     try:
-        orbit = find_fixed_point(m, section, p, period=period, guesses=_guesses(args), controls=controls)
+        orbit = find_fixed_point(m, section, p, period=period, guesses=_guesses(args), controls=controls,
+                                 strict_entry=not args.thesis_contact)
     except NoOrbit as exc:
         raise CliError(str(exc), code=3, payload={"error": str(exc)} if args.json else None) from None
     d = orbit_to_dict(m, orbit)
@@ -256,9 +266,10 @@ def cmd_simulate(args):
         sched_step = _schedule(m, step_p, base_sched)
         sched_controls = None
         params = (lambda i: sched_step(i) if i >= n0 else sched(i))
-    res = poincare_map(m, section, s0, params if args.step is not None else p, leaps=args.leaps,
-                       controls=sched_controls, record=True, friction=args.friction) \
-        if args.step is None else _map_with_schedule(m, section, s0, params, args.leaps, args.friction)
+    res = poincare_map(m, section, s0, p, leaps=args.leaps, controls=sched_controls, record=True,
+                       friction=args.friction, strict_entry=not args.thesis_contact) \
+        if args.step is None else _map_with_schedule(m, section, s0, params, args.leaps, args.friction,
+                                                     not args.thesis_contact)
     tr = res.trajectory
     crossings = [e for e in tr.events if e.guard == section.guard]
     pts = [[float(v) for v in section.from_state(e.x_plus, e.p).full().ravel()] for e in crossings]
@@ -283,13 +294,13 @@ def cmd_simulate(args):
         raise CliError(tr.message or tr.outcome, code=4)
 
 
-def _map_with_schedule(m, section, s0, params, leaps, friction):
+def _map_with_schedule(m, section, s0, params, leaps, friction, strict_entry=True):
     import numpy as np
     from planner.hybrid import Simulator
     from planner.poincare import MapResult
     x0 = np.array(section.to_state(s0, params(0))).ravel()
-    tr = Simulator(m).simulate(x0, section.phase, params, stop_guard=section.guard, stops=leaps, record=True,
-                               friction=friction)
+    tr = Simulator(m, strict_entry=strict_entry).simulate(x0, section.phase, params, stop_guard=section.guard,
+                                                          stops=leaps, record=True, friction=friction)
     return MapResult(None, tr, tr.ok, tr.outcome, tr.message)
 
 
@@ -386,6 +397,9 @@ def build_parser():
     s.add_argument("--period", type=int, default=1)
     s.add_argument("--section")
     s.add_argument("--guess", action="append", metavar="V1,V2,...", help="starting section state (repeatable)")
+    s.add_argument("--thesis-contact", action="store_true",
+                   help="a stance may begin with the normal force pulling (the thesis's reading); "
+                        "default: that is the outcome zero_length_stance")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_fixed_point)
 
@@ -398,6 +412,10 @@ def build_parser():
     s.add_argument("--friction", type=float, help="friction coefficient: leaving the cone ends the run")
     s.add_argument("--step", type=float, help="ground step dy [m] (models with dy)")
     s.add_argument("--step-leap", type=int, default=1, help="leap from which --step applies")
+    s.add_argument("--thesis-contact", action="store_true",
+                   help="a stance may begin with the normal force pulling (the thesis's reading); "
+                        "default: that is the outcome zero_length_stance")
+
     s.add_argument("--plot", metavar="FILE.png")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_simulate)

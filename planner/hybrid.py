@@ -60,9 +60,13 @@ def _crossed(g_prev, g_next, direction):
 
 
 class Simulator:
-    def __init__(self, model: Model, method: str = "rk"):
+    def __init__(self, model: Model, method: str = "rk", strict_entry: bool = True):
+        """strict_entry=False is the thesis's reading of a stance that begins with the
+        normal force already pulling: no outcome, the contact holds (adhesion) until the
+        force crosses zero the way the guard says."""
         self.model = model
         self.method = method
+        self.strict_entry = strict_entry
         self.guards = model.desc["guards"]
         self.phases = model.desc["phases"]
         self.period = model.desc["clock"]["period"] if model.desc.get("clock") else None
@@ -112,12 +116,14 @@ class Simulator:
         samples_x = [np.array(xa[:nx])]
         gvals = np.array(flow.guard_values(xa[:nx], p)).ravel() if flow.guards else np.zeros(0)
         for i in range(len(flow.guards)):
-            if flow.guards[i] in disarm:
+            lenient = (not self.strict_entry and self.guards[flow.guards[i]].get("at_entry")
+                       and dirs[i] * gvals[i] >= 0.0)
+            if flow.guards[i] in disarm or lenient:
                 # starting on this guard's surface: it must leave and come back to fire
                 gvals[i] = dirs[i] * max(abs(gvals[i]), 1e-300) if dirs[i] else gvals[i]
         for i in idx:
             ae = self.guards[flow.guards[i]].get("at_entry")
-            if ae and dirs[i] * gvals[i] >= 0.0:
+            if ae and self.strict_entry and dirs[i] * gvals[i] >= 0.0:
                 return ae, t0, xa, (samples_t, samples_x)
         if friction is not None:
             fr = self._friction_violation(phase, xa[:nx], p, friction)

@@ -87,9 +87,10 @@ class MapResult:
     message: str
 
 
-def poincare_map(model, section: Section, s, p, leaps=1, controls=None, sim=None, record=False, friction=None):
+def poincare_map(model, section: Section, s, p, leaps=1, controls=None, sim=None, record=False, friction=None,
+                 strict_entry=True):
     """Iterate the section map `leaps` times from section point s."""
-    sim = sim or Simulator(model)
+    sim = sim or Simulator(model, strict_entry=strict_entry)
     sched = _schedule(model, p, controls)
     # the section point of leap 0 belongs to the last control of the cycle
     p_start = sched(-1) if controls else sched(0)
@@ -253,10 +254,10 @@ def _sequence_of(tr, section):
 
 
 def find_fixed_point(model, section_name, p, period=1, guesses=None, controls=None, tol=1e-11,
-                     max_iterations=50, warmup=30):
+                     max_iterations=50, warmup=30, strict_entry=True):
     """Period-k orbit of the section map by shooting; raises NoOrbit with the reason."""
     section = Section(model, section_name)
-    sim = Simulator(model)
+    sim = Simulator(model, strict_entry=strict_entry)
     if guesses is None or len(guesses) == 0:
         guesses = default_guesses(model, section, p, sim=sim)
         if not guesses:
@@ -299,23 +300,31 @@ def _shoot_from(model, section, sim, s0, p, period, controls, tol, max_iteration
     def fun(z):
         return sh.residual(np.array(z, dtype=float))
 
-    z = sh.newton(z0, tol, max_iterations)
-    if z is None:
-        # damped fallbacks: Powell's hybrid method, then Levenberg-Marquardt
-        sol = optimize.root(fun, z0, jac=True, method="hybr", options={"xtol": 1e-13, "maxfev": 40 * max_iterations})
-        if not sol.success or np.max(np.abs(sol.fun)) > tol:
-            sol = optimize.root(fun, z0, jac=True, method="lm",
-                                options={"xtol": 1e-14, "ftol": 1e-14, "maxiter": 100 * max_iterations})
-        if not np.all(np.isfinite(sol.x)) or np.max(np.abs(sol.fun)) > tol:
-            raise NoOrbit(f"shooting did not converge (residual {np.max(np.abs(sol.fun)):.2e})")
-        z = sol.x
-        sh.residual(z)
     ns = len(section.state_names)
-    if np.any(z[ns:] <= 0):
-        raise NoOrbit("shooting converged to a phase of non-positive duration")
-    s_star = section.wrap(z[:ns])
-    return orbit_at(model, section, s_star, p, period, controls, sim, expected=seq, durations=z[ns:],
-                    monodromy_matrix=sh.monodromy)
+    reasons = []
+    # several solvers: they may converge to different roots, and a root is only an
+    # orbit once the event-located simulation confirms it (contact sign, sequence)
+    for method in ("newton", "hybr", "lm"):
+        if method == "newton":
+            z = sh.newton(z0, tol, max_iterations)
+        else:
+            opts = {"xtol": 1e-13, "maxfev": 40 * max_iterations} if method == "hybr" else \
+                {"xtol": 1e-14, "ftol": 1e-14, "maxiter": 100 * max_iterations}
+            sol = optimize.root(fun, z0, jac=True, method=method, options=opts)
+            z = sol.x if np.all(np.isfinite(sol.x)) and np.max(np.abs(sol.fun)) <= tol else None
+        if z is None:
+            reasons.append(f"{method} did not converge")
+            continue
+        if np.any(z[ns:] <= 0):
+            reasons.append("a phase of non-positive duration")
+            continue
+        sh.residual(z)
+        try:
+            return orbit_at(model, section, section.wrap(z[:ns]), p, period, controls, sim, expected=seq,
+                            durations=z[ns:], monodromy_matrix=sh.monodromy)
+        except NoOrbit as exc:
+            reasons.append(str(exc))
+    raise NoOrbit(reasons[-1] if reasons else "shooting failed")
 
 
 def orbit_at(model, section, s, p, period=1, controls=None, sim=None, expected=None, durations=None,
