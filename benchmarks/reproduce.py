@@ -3,7 +3,6 @@
 Run: .venv/bin/python benchmarks/reproduce.py [--full]   (a few minutes; not part of the tests)
 """
 import math
-import sys
 import warnings
 
 import numpy as np

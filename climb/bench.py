@@ -35,7 +35,7 @@ def _scipy_dsac(p_vec):
     d = p[names.index("d_wall")]
 
     def flight(t, z):
-        q, qd = z[:3], z[3:6]
+        qd = z[3:6]
         qdd = np.linalg.solve(np.array(M(z, p), float), -np.array(h(z, p), float).ravel())
         return np.r_[qd, qdd, omega]
 

@@ -326,7 +326,7 @@ def cmd_dtar(args):
             if n not in dtar.PARAMETERS:
                 raise CliError(f"unknown parameter '{n}' for --map (valid: {', '.join(dtar.PARAMETERS)})")
         out = args.out or f"dtar_map_{names[0]}_{names[1]}.png"
-        dtar.plot_map(params, xname=names[0], yname=names[1], path=out)
+        dtar.plot_map(path=out, params=params, xname=names[0], yname=names[1])
         if args.json:
             _emit_json({"model": "dtar", "map": names, "out": out})
         else:
@@ -343,15 +343,21 @@ def cmd_dtar(args):
 def _simulate_dtar(args):
     from planner import dtar_sim
     params = _dtar_params(args)
-    res = dtar_sim.simulate_placements(params) if hasattr(dtar_sim, "simulate_placements") else None
+    from planner import dtar
+    res = dtar_sim.simulate_placements(params)
     if args.plot:
         dtar_sim.plot_simulation(res, args.plot)
-    rows = {k: float(v.climb_rate) if hasattr(v, "climb_rate") else v for k, v in (res or {}).items()}
+    rows = {k: v["climb_rate"] for k, v in res.items()}
+    predicted = dtar.analyse(params).get("climb_rate")
     if args.json:
-        _emit_json({"model": "dtar", "climb_rates": rows, "plot": args.plot})
+        _emit_json({"model": "dtar", "climb_rates": rows, "eq_4_13": predicted, "measured_sec_4_4_1": 0.14,
+                    "plot": args.plot})
     else:
+        print("DTAR contact simulation, Fig 4.5 placements of the eccentric mass:")
         for k, v in rows.items():
-            print(f"  eccentric mass {k:<10} climb rate {v:+.4f} m/s")
+            print(f"  {k:<10} climb rate {v:+.4f} m/s")
+        print(f"  Eq 4.13 predicts {predicted if predicted is None else round(predicted, 4)} m/s; "
+              "measured 0.14 m/s (Sec 4.4.1)")
 
 
 def cmd_bench(args):

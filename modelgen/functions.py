@@ -175,7 +175,6 @@ class Builder:
     def build_guards(self, converters):
         for gname, gd in self.spec.guards.items():
             x, c = converters[gd.phase]
-            ph = self.phases[gd.phase]
             expr = gd.expr
             gval = c(expr)
             self.add(f"guard_{gname}", [x, self.p], ["x", "p"], [gval], ["g"],

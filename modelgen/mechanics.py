@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 from sympy.simplify.fu import TR10, TR10i
-from sympy.physics.mechanics import dynamicsymbols  # noqa: F401  (see docs/design.md)
 
 from .spec import Spec
 
