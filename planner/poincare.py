@@ -20,6 +20,7 @@ from scipy import optimize
 from .hybrid import Simulator, Trajectory
 from .integrate import phase_flow
 from .model import Model, ModelError
+from .progress import Progress
 
 
 class NoOrbit(ModelError):
@@ -397,9 +398,12 @@ def default_guesses(model, section, p, samples=128, keep=6, sim=None):
         else lo + (hi - lo) * (np.arange(samples) + 0.5)[:, None] / samples
     sim = sim or Simulator(model)
     ranked = []
-    for s in pts:
-        r = poincare_map(model, section, s, p, sim=sim)
-        if r.ok:
+    with Progress(len(pts), f"searching the {section.name} section") as bar:
+        for s in pts:
+            r = poincare_map(model, section, s, p, sim=sim)
+            bar.step()
+            if not r.ok:
+                continue
             ranked.append((float(np.linalg.norm(section.diff(r.s, s) / np.maximum(hi - lo, 1e-12))), tuple(s)))
     ranked.sort()
     return [np.array(s) for _d, s in ranked[:keep]]
