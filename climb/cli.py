@@ -360,6 +360,30 @@ def _simulate_dtar(args):
               "measured 0.14 m/s (Sec 4.4.1)")
 
 
+def cmd_audit(args):
+    from modelgen.audit import audit_model, format_report
+    from modelgen.spec import model_names
+    if args.model not in model_names():
+        raise CliError(f"unknown model '{args.model}' (available: {', '.join(model_names())})")
+    res = audit_model(args.model, args.published)
+    if args.out:
+        with open(args.out, "w") as fh:
+            fh.write(format_report(res))
+    if args.json:
+        _emit_json(res)
+        return
+    counts = {}
+    for it in res["items"]:
+        counts[it["status"]] = counts.get(it["status"], 0) + 1
+    print(f"audit of {args.model}: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items())))
+    for it in res["items"]:
+        detail = it.get("detail", "")
+        detail = detail if isinstance(detail, str) else json.dumps(detail)
+        print(f"  {it['ref']:<22} {it['status']:<15} {detail.splitlines()[0][:110] if detail else ''}")
+    if args.out:
+        print(f"  report: {args.out}")
+
+
 def cmd_bench(args):
     from climb.bench import run_bench
     res = run_bench(repeats=args.repeats)
@@ -432,6 +456,13 @@ def build_parser():
     s.add_argument("--out", metavar="FILE.png")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_dtar)
+
+    s = sub.add_parser("audit", help="check a paper's printed equations and tables against the derived model")
+    s.add_argument("model")
+    s.add_argument("--published", metavar="FILE.toml", help="transcribed equations (default: the thesis)")
+    s.add_argument("--out", metavar="REPORT.md")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_audit)
 
     s = sub.add_parser("bench", help="benchmarks against a plain scipy implementation, same run")
     s.add_argument("--repeats", type=int, default=20)
