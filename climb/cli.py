@@ -51,6 +51,22 @@ def cmd_models(args):
 def cmd_derive(args):
     from modelgen.emit import write_model
     from modelgen.spec import model_names
+    if args.model and args.model.endswith(".toml"):
+        # a user's own spec: validate and derive it into --out (default generated/)
+        from pathlib import Path
+
+        from modelgen.emit import GENERATED, write_spec
+        t = time.perf_counter()
+        spec_file = Path(args.model)
+        out_root = Path(args.out) if args.out else GENERATED
+        stale = write_spec(spec_file, out_root, check=args.check)
+        print(f"{spec_file}: {len(stale)} file(s) {'stale' if args.check else 'written'} under {out_root} "
+              f"({time.perf_counter() - t:.1f} s)", file=sys.stderr)
+        if args.json:
+            _emit_json({"check": args.check, "stale": {str(spec_file): stale}})
+        if args.check and stale:
+            raise CliError(f"generated files are stale: {', '.join(stale)}", code=1)
+        return
     names = model_names() if args.all or not args.model else [args.model]
     if args.model and args.model not in model_names():
         raise CliError(f"unknown model '{args.model}' (available: {', '.join(model_names())})")
@@ -405,9 +421,10 @@ def build_parser():
     s.set_defaults(func=cmd_models)
 
     s = sub.add_parser("derive", help="derive models from their specs into generated/")
-    s.add_argument("model", nargs="?")
+    s.add_argument("model", nargs="?", help="a built-in model name, or a spec file (.toml)")
     s.add_argument("--all", action="store_true")
     s.add_argument("--check", action="store_true", help="exit 1 if generated/ is not what the specs give")
+    s.add_argument("--out", metavar="DIR", help="output root for a spec given as a file (default generated/)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_derive)
 

@@ -233,10 +233,15 @@ def render_model(spec: Spec) -> dict:
 
 
 def write_model(model: str, out_root: Path = GENERATED, check: bool = False):
-    """Regenerate one model. With check=True nothing is written; returns the stale paths."""
-    spec = load_spec(spec_path(model))
+    """Regenerate one built-in model. With check=True nothing is written; returns the stale paths."""
+    return write_spec(spec_path(model), out_root, check)
+
+
+def write_spec(path, out_root: Path = GENERATED, check: bool = False):
+    """Derive the spec at `path` into out_root/<model name>/; returns the stale (or written) paths."""
+    spec = load_spec(path)
     files = render_model(spec)
-    out = Path(out_root) / model
+    out = Path(out_root) / spec.name
     stale = []
     for rel, data in sorted(files.items()):
         target = out / rel

@@ -40,7 +40,7 @@ def analyse(spec: Spec) -> Nondim:
     gsyms = [S(g.name + "__group") for g in spec.groups]
     solves = [S(g.solves) for g in spec.groups]
     eqs = [sp.Eq(gs, g.expr) for gs, g in zip(gsyms, spec.groups)]
-    sol = sp.solve(eqs, solves, dict=True)
+    sol = sp.solve(eqs, solves, dict=True) if eqs else [{}]
     if len(sol) != 1:
         raise NondimError(f"{spec.path.name}: groups: cannot solve the groups uniquely for {', '.join(map(str, solves))}")
     solution = {k: sp.simplify(v) for k, v in sol[0].items()}

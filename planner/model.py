@@ -108,8 +108,8 @@ class Model:
 
 
 @lru_cache(maxsize=None)
-def _load(name: str):
-    path = GENERATED / name
+def _load(name: str, root: str | None = None):
+    path = (Path(root) if root else GENERATED) / name
     if not (path / "model.json").exists():
         raise ModelError(f"unknown model '{name}' (available: {', '.join(available_models()) or 'none; run climb derive --all'})")
     desc = json.loads((path / "model.json").read_text())
@@ -121,8 +121,9 @@ def _load(name: str):
     return desc, funcs, path
 
 
-def load_model(name: str) -> Model:
-    desc, funcs, path = _load(name)
+def load_model(name: str, root=None) -> Model:
+    """A model from generated/ (or from `root`, where `climb derive SPEC --out ROOT` wrote it)."""
+    desc, funcs, path = _load(name, None if root is None else str(root))
     m = Model(name, desc, funcs, path)
     m.params = m.default_params()
     return m

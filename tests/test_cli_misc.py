@@ -1,0 +1,99 @@
+"""CLI paths not covered elsewhere: a user's own spec, the DTAR commands, the audit command."""
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+PY = sys.executable
+
+PENDULUM = '''
+[model]
+name = "pendulum"
+title = "Simple pendulum"
+[parameters]
+m = { unit = "kg", default = 2.0, description = "bob mass" }
+l = { unit = "m", default = 0.5, description = "rod length" }
+g = { unit = "m/s^2", default = 9.81, description = "gravity" }
+[coordinates]
+theta = { unit = "rad", description = "angle from the downward vertical" }
+[gravity]
+g = "g"
+[[bodies]]
+name = "bob"
+mass = "m"
+com = ["l*sin(theta)", "-l*cos(theta)"]
+[phases.swing]
+contacts = []
+[scales]
+length = "l"
+time = "sqrt(l/g)"
+mass = "m"
+[groups]
+'''
+
+
+def climb(*args):
+    r = subprocess.run([PY, "-m", "climb.cli", *args], capture_output=True, text=True, timeout=600)
+    return r.returncode, r.stdout, r.stderr
+
+
+def test_user_spec_derives_and_loads(tmp_path):
+    """A spec outside the package derives into --out; its equations are the pendulum's."""
+    spec = tmp_path / "pendulum.toml"
+    spec.write_text(PENDULUM)
+    rc, out, err = climb("derive", str(spec), "--out", str(tmp_path / "gen"))
+    assert rc == 0, err
+    from planner.model import load_model
+    m = load_model("pendulum", root=tmp_path / "gen")
+    p = m.default_params()
+    th, thd = 0.7, -1.3
+    M = float(m.f("swing_mass_matrix")([th, thd], p))
+    assert M == pytest.approx(2.0 * 0.5 ** 2, rel=1e-14)                     # m l^2
+    xdot = np.array(m.f("swing_rhs")([th, thd], p)).ravel()
+    assert xdot[1] == pytest.approx(-9.81 / 0.5 * math.sin(th), rel=1e-13)  # -g/l sin(theta)
+    E = float(m.f("swing_energy")([th, thd], p))
+    assert E == pytest.approx(0.5 * 2.0 * 0.25 * thd ** 2 - 2.0 * 9.81 * 0.5 * math.cos(th), rel=1e-13)
+    assert m.desc["buckingham"] == {"parameters": 3, "rank": 3, "groups": 0}
+    # deriving again is byte-identical
+    rc, out, err = climb("derive", str(spec), "--out", str(tmp_path / "gen"), "--check")
+    assert rc == 0, err
+
+
+def test_malformed_user_spec_is_one_line(tmp_path):
+    spec = tmp_path / "bad.toml"
+    spec.write_text(PENDULUM.replace('com = ["l*sin(theta)"', 'com = ["l*sin(theta) + m"'))
+    rc, out, err = climb("derive", str(spec), "--out", str(tmp_path / "gen"))
+    assert rc != 0 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err
+    assert "bad.toml" in lines[0] and "bodies[0].com[0]" in lines[0] and "do not balance" in lines[0]
+
+
+def test_dtar_cli_eq_4_14():
+    """climb dtar --json gives Eq 4.14's 0.1673 m/s at the straight-tube column of Table 4.1."""
+    rc, out, err = climb("dtar", "--json")
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["climb_rate"] == pytest.approx(0.1673, abs=5e-5)
+    assert d["gait_holds"] is True
+    assert d["limiting_condition"] in ("rotation", "jamming")
+    # Eq 4.7 closed form with the body-centre CoM (L = sqrt(w^2+h^2)/2, alpha = atan(w/h))
+    w, h, M, m, e, le, g = 0.013, 0.008, 0.0025, 0.0005, 0.0013, 0.005, 9.81
+    L, alpha = math.hypot(w, h) / 2, math.atan(w / h)
+    assert d["omega_min_rotation"] == pytest.approx(math.sqrt(M * g * L * math.sin(alpha) / (m * e * le)), rel=1e-9)
+
+
+def test_dtar_cli_wide_tube_says_why():
+    rc, out, err = climb("dtar", "--json", "--set", "d_wall=0.02")
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["climb_rate"] is None and d["gait_holds"] is False and "theta_m" in d["reason"]
+
+
+def test_dtar_cli_unknown_parameter():
+    rc, out, err = climb("dtar", "--set", "nosuch=1")
+    assert rc == 2 and "unknown parameter 'nosuch'" in err and "d_wall" in err
+    assert len(err.strip().splitlines()) == 1
