@@ -12,14 +12,30 @@ plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "save
 
 
 def _base_series(model, traj):
-    """Time and base coordinates (x, y, and velocities) of every sample of a trajectory."""
+    """Time and base coordinates of every sample, unfolded: the mirror flip is undone so
+    that x shows the real side-to-side motion between the walls. Segments are separated
+    by NaN rows so that lines break at the resets."""
+    names = [c["name"] for c in model.desc["coordinates"]]
+    ix = names.index("x") if "x" in names else None
+    nb = 2 * len(names)
     ts, bs, phases = [], [], []
-    for seg in traj.segments:
+    sign = 1.0
+    flips = {g for g, r in model.desc["resets"].items() if r.get("flip")}
+    for k, seg in enumerate(traj.segments):
         f = model.f(f"{seg.phase}_base")
         for t, x in zip(seg.t, seg.x):
+            b = np.array(f(x, seg.p)).ravel()
+            if ix is not None:
+                b[ix] *= sign
+                b[ix + len(names)] *= sign
             ts.append(t)
-            bs.append(np.array(f(x, seg.p)).ravel())
+            bs.append(b)
             phases.append(seg.phase)
+        ts.append(np.nan)
+        bs.append(np.full(nb, np.nan))
+        phases.append(None)
+        if k < len(traj.events) and traj.events[k].guard in flips:
+            sign = -sign
     return np.array(ts), np.array(bs), phases
 
 
@@ -34,9 +50,9 @@ def plot_trajectory(model, traj, path, section=None, title=None):
         st = model.desc["phases"][seg.phase]["state"]
         for j, nm in enumerate(st):
             own.setdefault(nm, ([], []))
-            own[nm][0].extend(seg.t)
-            own[nm][1].extend(seg.x[:, j])
-    extra = [n for n in ("theta", "zeta", "psi") if n in own]
+            own[nm][0].extend(list(seg.t) + [np.nan])
+            own[nm][1].extend(list(seg.x[:, j]) + [np.nan])
+    extra = [n for n in ("zeta", "psi") if n in own]
     rows = len(names) + len(extra) + (1 if "phi" in model.desc.get("prescribed", {}) else 0)
     fig = plt.figure(figsize=(10, 1.9 * rows))
     gs = fig.add_gridspec(rows, 2, width_ratios=[2.2, 1])
@@ -46,13 +62,14 @@ def plot_trajectory(model, traj, path, section=None, title=None):
     for i, nm in enumerate(names):
         ax = fig.add_subplot(gs[r, 0], sharex=axes[0] if axes else None)
         ax.plot(t, base[:, i], lw=1)
-        ax.set_ylabel(f"{nm} [m]")
+        unit = model.desc["coordinates"][i]["unit"]
+        ax.set_ylabel(f"{nm} [{unit}]" + (" (unfolded)" if nm == "x" else ""))
         axes.append(ax)
         r += 1
     for nm in extra:
         ax = fig.add_subplot(gs[r, 0], sharex=axes[0])
         tt, vv = own[nm]
-        ax.plot(tt, vv, ".", ms=1.5)
+        ax.plot(tt, vv, lw=1)
         if nm in ("theta", "psi"):
             cross = [e for e in traj.events if (section is None or e.guard == section) and e.x_plus is not None
                      and nm in model.desc["phases"][e.next_phase]["state"]]
@@ -70,7 +87,7 @@ def plot_trajectory(model, traj, path, section=None, title=None):
         tau = own.get("tau")
         if tau:
             ax.plot(tau[0], A * np.sin(np.array(tau[1])), lw=1)
-        ax.set_ylabel("phi [rad]")
+        ax.set_ylabel("phi [rad] (flipped frame)")
         axes.append(ax)
         r += 1
     axes[-1].set_xlabel("t [s]")
@@ -79,13 +96,20 @@ def plot_trajectory(model, traj, path, section=None, title=None):
             ax.axvline(te, color="0.8", lw=0.5, zorder=0)
     axp = fig.add_subplot(gs[:, 1])
     if "theta" in own and "theta_dot" in own:
-        axp.plot(own["theta"][1], own["theta_dot"][1], ".", ms=1.2)
+        axp.plot(own["theta"][1], own["theta_dot"][1], lw=0.8)
+        cross = [e for e in traj.events if (section is None or e.guard == section) and e.x_plus is not None
+                 and "theta" in model.desc["phases"][e.next_phase]["state"]]
+        st = model.desc["phases"]
+        axp.plot([e.x_plus[st[e.next_phase]["state"].index("theta")] for e in cross],
+                 [e.x_plus[st[e.next_phase]["state"].index("theta_dot")] for e in cross], "rx", ms=6,
+                 label="Poincaré section")
+        axp.legend(loc="best", fontsize=7)
         axp.set_xlabel("theta [rad]")
         axp.set_ylabel("theta_dot [rad/s]")
         axp.set_title("phase portrait (with flip)")
     else:
         axp.plot(base[:, 0], base[:, 1], lw=1)
-        axp.set_xlabel("x [m]")
+        axp.set_xlabel("x [m] (unfolded)")
         axp.set_ylabel("y [m]")
         axp.set_aspect("equal", adjustable="datalim")
         axp.set_title("path of the body")
