@@ -411,6 +411,18 @@ def cmd_bench(args):
         print(f"fixed point with exact multipliers (warm): {res['fixed_point_ms']:.1f} ms")
 
 
+def _orbit_arguments(s):
+    """Arguments shared by the commands that run a model from a section point."""
+    s.add_argument("model")
+    s.add_argument("--set", action="append", metavar="NAME=VALUE", help="SI value; angles also as 30deg")
+    s.add_argument("--section")
+    s.add_argument("--guess", action="append", metavar="V1,V2,...", help="starting section state (repeatable)")
+    s.add_argument("--thesis-contact", action="store_true",
+                   help="a stance may begin with the normal force pulling (the thesis's reading); "
+                        "default: that is the outcome zero_length_stance")
+    s.add_argument("--json", action="store_true")
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="climb", description="Dynamics toolchain for dynamic climbing robots.")
     ap.add_argument("--debug", action="store_true", help="show tracebacks on errors")
@@ -439,32 +451,18 @@ def build_parser():
     s.set_defaults(func=cmd_run)
 
     s = sub.add_parser("fixed-point", help="periodic orbit of a Poincare map by shooting, with exact multipliers")
-    s.add_argument("model")
-    s.add_argument("--set", action="append", metavar="NAME=VALUE")
+    _orbit_arguments(s)
     s.add_argument("--period", type=int, default=1)
-    s.add_argument("--section")
-    s.add_argument("--guess", action="append", metavar="V1,V2,...", help="starting section state (repeatable)")
-    s.add_argument("--thesis-contact", action="store_true",
-                   help="a stance may begin with the normal force pulling (the thesis's reading); "
-                        "default: that is the outcome zero_length_stance")
-    s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_fixed_point)
 
     s = sub.add_parser("simulate", help="event-located hybrid simulation over N leaps")
-    s.add_argument("model")
-    s.add_argument("--set", action="append", metavar="NAME=VALUE")
+    _orbit_arguments(s)
     s.add_argument("--leaps", type=int, default=10)
-    s.add_argument("--section")
-    s.add_argument("--guess", action="append", metavar="V1,V2,...", help="starting section state")
     s.add_argument("--friction", type=float, help="friction coefficient: leaving the cone ends the run")
     s.add_argument("--step", type=float, help="ground step dy [m] (models with dy)")
     s.add_argument("--step-leap", type=int, default=1, help="leap from which --step applies")
-    s.add_argument("--thesis-contact", action="store_true",
-                   help="a stance may begin with the normal force pulling (the thesis's reading); "
-                        "default: that is the outcome zero_length_stance")
 
     s.add_argument("--plot", metavar="FILE.png")
-    s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("dtar", help="DTAR climbing conditions, climb rate and parameter maps")
