@@ -1,0 +1,1515 @@
+"""Audit of published equations against the derived model (GitHub issue 3).
+
+A published-equations file (``modelgen/published/<model>.toml``, format in
+docs/audit-format.md) transcribes a paper's equations and table cells *as printed*.
+Each item names the model quantity it is compared with. ``audit_model`` decides
+for every item:
+
+* ``equal``          -- symbolically equal after the declared substitutions, or,
+                         where simplification is inconclusive, equal at 50 seeded
+                         random admissible points to 1e-10 relative;
+* ``differs``        -- with the smallest differing parts (term by term: a sign, a
+                         factor, sin<->cos, an argument, a swapped symbol, an extra or
+                         a missing term), the corrected expression and a numeric
+                         counterexample;
+* ``not_comparable`` -- with the reason.
+
+Table cells are recomputed from the printed formula and the printed dimensional
+values; a mismatch is explained, where possible, by a simple variant of the formula.
+Everything is deterministic: the random points come from a RNG seeded by the item's
+reference, and all iteration orders are sorted.
+"""
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+import zlib
+from decimal import Decimal
+from fractions import Fraction
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+from sympy.simplify.fu import TR10, TR10i
+
+from .mechanics import derive, trig_simplify
+from .spec import load_spec, spec_path, model_names
+from . import nondim as ND
+from . import units as U
+
+PUBLISHED_DIR = Path(__file__).resolve().parent / "published"
+ERRATA_PATH = Path(__file__).resolve().parent.parent / "docs" / "errata.md"
+MODELS = ("dsac", "parkourbot", "slip_hopper", "dtar")
+
+N_POINTS = 50
+N_EXPLAIN = 10   # points used to test candidate edits
+REL_TOL = 1e-10
+
+
+def S(name):
+    return sp.Symbol(name, real=True)
+
+
+# ----------------------------------------------------------------------- parsing
+def _cross(a, b):
+    """z-component of the planar cross product of two 2-vectors."""
+    a, b = sp.Matrix(a), sp.Matrix(b)
+    return a[0] * b[1] - a[1] * b[0]
+
+
+_FUNCS = {
+    "sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "sec": sp.sec, "csc": sp.csc, "cot": sp.cot,
+    "asin": sp.asin, "acos": sp.acos, "atan": sp.atan, "atan2": sp.atan2, "sqrt": sp.sqrt,
+    "exp": sp.exp, "log": sp.log, "Abs": sp.Abs, "pi": sp.pi, "Matrix": sp.Matrix,
+    "cross": _cross, "Rational": sp.Rational,
+}
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+class AuditError(ValueError):
+    pass
+
+
+def parse(text, where="", extra=None):
+    """A printed expression (SymPy syntax; '[a, b]' is a vector) -> sympy object.
+
+    Every identifier that is not a known function is a real Symbol, so paper names
+    such as gamma, beta, E or Omega stay symbols.
+    """
+    if isinstance(text, (int, float)):
+        return sp.nsimplify(text) if isinstance(text, int) else sp.Float(text)
+    if not isinstance(text, str):
+        raise AuditError(f"{where}: expected an expression string, got {text!r}")
+    src = text.strip().replace("^", "**")
+    loc = dict(_FUNCS)
+    loc.update(extra or {})
+    for name in _IDENT.findall(src):
+        if name not in loc:
+            loc[name] = S(name)
+    try:
+        if src.startswith("[") and src.endswith("]"):
+            return sp.Matrix([sp.sympify(part, locals=loc) for part in _split_top(src[1:-1])])
+        return sp.sympify(src, locals=loc)
+    except (sp.SympifyError, SyntaxError, TypeError) as exc:
+        raise AuditError(f"{where}: cannot read {text!r} ({exc})") from None
+
+
+def _split_top(s):
+    parts, depth, cur = [], 0, ""
+    for ch in s:
+        if ch in "([":
+            depth += 1
+        elif ch in ")]":
+            depth -= 1
+        if ch == "," and depth == 0:
+            parts.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    parts.append(cur)
+    return [p for p in (q.strip() for q in parts) if p]
+
+
+# ------------------------------------------------------------------- the model side
+class ModelContext:
+    """Derived model data and the quantity resolver."""
+
+    def __init__(self, model):
+        self.name = model
+        self.spec = load_spec(spec_path(model))
+        self.phases, self.resets = derive(self.spec)
+        self.nd = ND.analyse(self.spec)
+        self._ndp = {}
+        self.params = {p.name: p for p in self.spec.parameters}
+        names = {c.name for c in self.spec.coordinates} | set(self.spec.prescribed)
+        for ph in self.phases.values():
+            names |= {q.name for q in ph.q} | {a.name for a in ph.anchors}
+            if ph.clock is not None:
+                names.add(ph.clock.name)
+        _COORD_NAMES.update(names)
+        self.groups = {g.name: g for g in self.spec.groups}
+
+    def ndphase(self, phase):
+        if phase not in self._ndp:
+            self._ndp[phase] = ND.phase_equations(self.spec, self.phases[phase], self.nd)
+        return self._ndp[phase]
+
+    def default_phase(self):
+        return next(iter(self.phases))
+
+    # -- helpers
+    def _phase(self, phase):
+        phase = phase or self.default_phase()
+        if phase not in self.phases:
+            raise AuditError(f"unknown phase '{phase}' (phases: {', '.join(self.phases)})")
+        return self.phases[phase]
+
+    def accelerations(self, ph, M=None, h=None, pins=None):
+        """q_ddot and lambda from the KKT system of Eq 2.5 with A q_ddot + bias = 0."""
+        M = ph.M if M is None else M
+        h = ph.h if h is None else h
+        pins = [c for c in ph.contacts if c.kind == "pin"] if pins is None else pins
+        n = M.shape[0]
+        if not pins:
+            sol = M.LUsolve(-h)
+            return [sp.cancel(e) for e in sol], {}
+        A = sp.Matrix.vstack(*[c.A for c in pins])
+        b = sp.Matrix.vstack(*[c.bias for c in pins])
+        k = A.shape[0]
+        if not A.free_symbols:
+            # constant constraint Jacobian: null-space reduction (fast and exact)
+            Nm = sp.Matrix.hstack(*A.nullspace())
+            qp = A.pinv() * (-b)
+            rhs = -Nm.T * (h + M * qp)
+            Mr = Nm.T * M * Nm
+            z = Mr.LUsolve(rhs) if Mr.shape[0] > 1 else rhs / Mr[0, 0]
+            qdd = (qp + Nm * z).applyfunc(sp.expand)
+            lamv = -(A * A.T).inv() * A * (M * qdd + h)
+            lam = {c.name: lamv[2 * i: 2 * i + 2, 0] for i, c in enumerate(pins)}
+            return list(qdd), lam
+        K = sp.Matrix(sp.BlockMatrix([[M, A.T], [A, sp.zeros(k, k)]]))
+        sol = K.LUsolve(sp.Matrix.vstack(-h, -b))
+        lam = {}
+        for i, c in enumerate(pins):
+            lam[c.name] = sol[n + 2 * i: n + 2 * i + 2, 0]
+        return [sp.cancel(e) for e in sol[:n, 0]], lam
+
+    def nd_impact(self, reset):
+        """Post-impact velocities of a plastic impact in the hatted symbols and groups."""
+        rs = self.resets[reset]
+        ph = self.phases[rs.source]
+        ndp = self.ndphase(ph.name)
+        sc = self.nd.scales
+        out = []
+        for i, q in enumerate(ph.q):
+            e = rs.impact_qd[i]
+            qscale = ndp.subs[ph.qd[i]] / S(ph.qd[i].name + "_hat")
+            e = (e / qscale).xreplace(ph.prescribed_subs).xreplace(ndp.subs)
+            try:
+                out.append(ND.to_groups(e, self.nd, self.spec, "impact"))
+            except ND.NondimError as exc:
+                raise AuditError(str(exc)) from None
+        return out
+
+    def resolve(self, quantity, phase=None):
+        """A quantity name -> sympy expression, Matrix, float or a callable (numeric)."""
+        q = quantity.strip()
+        if q.startswith("[") and q.endswith("]"):
+            return sp.Matrix([self.resolve(part, phase) for part in _split_top(q[1:-1])])
+        m = re.fullmatch(r"(nd\.)?M\[(\d+),\s*(\d+)\]", q)
+        if m:
+            ph = self._phase(phase)
+            M = self.ndphase(ph.name).M if m.group(1) else ph.M
+            return M[int(m.group(2)), int(m.group(3))]
+        m = re.fullmatch(r"(nd\.)?h\[(\d+)\]", q)
+        if m:
+            ph = self._phase(phase)
+            h = self.ndphase(ph.name).h if m.group(1) else ph.h
+            return h[int(m.group(2))]
+        if q in ("M", "h"):
+            ph = self._phase(phase)
+            return getattr(ph, q)
+        if q == "qdot":
+            return sp.Matrix(self._phase(phase).qd)
+        m = re.fullmatch(r"(A|Adot|bias)\.(\w+)", q)
+        if m:
+            ph = self._phase(phase)
+            c = next((c for c in ph.contacts if c.name == m.group(2)), None)
+            if c is None or c.kind != "pin":
+                raise AuditError(f"phase {ph.name} has no pin contact '{m.group(2)}'")
+            if m.group(1) == "A":
+                return c.A
+            if m.group(1) == "bias":
+                return c.bias
+            qa = list(ph.q) + [S(n) for n in self.spec.prescribed]
+            qda = list(ph.qd) + [S(n + "_dot") for n in self.spec.prescribed]
+            return c.A.applyfunc(lambda e: sum(sp.diff(e, a) * b for a, b in zip(qa, qda)))
+        m = re.fullmatch(r"(nd\.)?rhs\.(\w+)_ddot", q)
+        if m:
+            ph = self._phase(phase)
+            names = [s.name for s in ph.q]
+            if m.group(2) not in names:
+                raise AuditError(f"phase {ph.name} has no coordinate '{m.group(2)}'")
+            if m.group(1):
+                ndp = self.ndphase(ph.name)
+                pins = [type("Pin", (), {"A": a, "bias": b, "name": f"c{i}"})
+                        for i, (kind, a, b) in enumerate(ndp.contacts) if kind == "pin"]
+                qdd, _ = self.accelerations(ph, ndp.M, ndp.h, pins)
+            else:
+                qdd, _ = self.accelerations(ph)
+            return qdd[names.index(m.group(2))]
+        m = re.fullmatch(r"lambda\.(\w+)", q)
+        if m:
+            ph = self._phase(phase)
+            _, lam = self.accelerations(ph)
+            if m.group(1) not in lam:
+                raise AuditError(f"phase {ph.name} has no pin contact '{m.group(1)}'")
+            return lam[m.group(1)]
+        m = re.fullmatch(r"(nd\.)?impact\.(\w+)_dot", q)
+        if m:
+            rname = next((k for k, r in self.resets.items() if r.impact_qd is not None), None)
+            if rname is None:
+                raise AuditError("the model has no plastic impact")
+            rs = self.resets[rname]
+            names = [s.name for s in self.phases[rs.source].q]
+            vals = self.nd_impact(rname) if m.group(1) else list(rs.impact_qd)
+            return vals[names.index(m.group(2))]
+        m = re.fullmatch(r"reset\.(\w+)", q)
+        if m:
+            if m.group(1) not in self.resets:
+                raise AuditError(f"unknown reset/guard '{m.group(1)}' (known: {', '.join(self.resets)})")
+            return self.resets[m.group(1)].state_map
+        m = re.fullmatch(r"reset\.(\w+)\[(\d+)\]", q)
+        if m:
+            if m.group(1) not in self.resets:
+                raise AuditError(f"unknown reset/guard '{m.group(1)}' (known: {', '.join(self.resets)})")
+            return self.resets[m.group(1)].state_map[int(m.group(2))]
+        m = re.fullmatch(r"(com|velocity|acceleration|angle|omega)\.(\w+)", q)
+        if m:
+            ph = self._phase(phase)
+            b = next((b for b in ph.bodies if b["name"] == m.group(2)), None)
+            if b is None:
+                raise AuditError(f"unknown body '{m.group(2)}'")
+            kind = m.group(1)
+            if kind == "com":
+                return b["r"]
+            if kind == "velocity":
+                return b["v"]
+            if kind == "angle":
+                return b["angle"]
+            if kind == "omega":
+                return b["omega"]
+            qa = list(ph.q) + [S(n) for n in self.spec.prescribed]
+            qda = list(ph.qd) + [S(n + "_dot") for n in self.spec.prescribed]
+            qdda = list(ph.qdd) + [S(n + "_ddot") for n in self.spec.prescribed]
+            v = b["v"]
+            return sp.Matrix([sum(sp.diff(e, a) * b_ for a, b_ in zip(qa, qda)) +
+                              sum(sp.diff(e, a) * b_ for a, b_ in zip(qda, qdda)) for e in v])
+        m = re.fullmatch(r"group\.(\w+)", q)
+        if m:
+            if m.group(1) not in self.groups:
+                raise AuditError(f"unknown group '{m.group(1)}' (groups: {', '.join(self.groups)})")
+            return self.groups[m.group(1)].expr
+        if q in ("lagrangian", "kinetic", "potential"):
+            ph = self._phase(phase)
+            return {"lagrangian": ph.T - ph.V, "kinetic": ph.T, "potential": ph.V}[q]
+        m = re.fullmatch(r"torque\.(\w+)", q)
+        if m:
+            ph = self._phase(phase)
+            if m.group(1) not in ph.torque:
+                raise AuditError(f"no prescribed joint '{m.group(1)}'")
+            return ph.torque[m.group(1)]
+        m = re.fullmatch(r"prescribed\.(\w+)", q)
+        if m:
+            ph = self._phase(phase)
+            key = S(m.group(1))
+            if key not in ph.prescribed_subs:
+                raise AuditError(f"no prescribed quantity '{m.group(1)}'")
+            return ph.prescribed_subs[key]
+        m = re.fullmatch(r"default\.(\w+)", q)
+        if m:
+            if m.group(1) not in self.params:
+                raise AuditError(f"unknown parameter '{m.group(1)}'")
+            return sp.Float(self.params[m.group(1)].default)
+        m = re.fullmatch(r"dtar\.(\w+)", q)
+        if m:
+            return _dtar_quantity(m.group(1))
+        if q == "qddot":
+            ph = self._phase(phase)
+            return sp.Matrix(self.accelerations(ph)[0])
+        m = re.fullmatch(r"zero\[(\d+)\]", q)
+        if m:
+            return sp.zeros(int(m.group(1)), 1)
+        m = re.fullmatch(r"power\.(\w+)", q)
+        if m:
+            ph = self._phase(phase)
+            return self.resolve(f"torque.{m.group(1)}", phase) * ph.prescribed_subs[S(m.group(1) + "_dot")]
+        m = re.fullmatch(r"(.+)\[(\d+)(?::(\d+))?\]", q)
+        if m:
+            v = self.resolve(m.group(1), phase)
+            if isinstance(v, sp.MatrixBase):
+                v = sp.Matrix(v)
+                if m.group(3) is not None:
+                    return v[int(m.group(2)):int(m.group(3)), 0]
+                return v[int(m.group(2))]
+        raise AuditError(f"unknown quantity '{quantity}'")
+
+
+# --------------------------------------------------------- DTAR analytic functions
+def _dtar_quantity(name):
+    from planner import dtar
+
+    def params(env):
+        p = {k: float(env[k]) for k in ("w", "h", "d_wall", "mu", "m", "e", "M", "l_e", "omega", "g")
+             if k in env}
+        for k in ("L", "alpha"):
+            if k in env:
+                p[k] = float(env[k])
+        if "I_body" in env:
+            p["I"] = float(env["I_body"])
+        return p
+
+    def vertex_p(env):
+        p = dtar.resolve_params(params(env))
+        return dtar._plus_region_vertices(p, dtar.jammed_pose(p))["p"]
+
+    def pose(env):
+        p = dtar.resolve_params(params(env))
+        return dtar.jammed_pose(p)
+
+    def b_y(env):
+        ps = pose(env)
+        th, G, E = ps["theta"], ps["G"], ps["E"]
+        return E[1] + (E[0] - G[0]) * math.tan(th)
+
+    def f_jam(env):
+        lo, _hi = dtar.jamming_force_range(params(env))
+        return lo
+
+    table = {
+        "theta_m": lambda env: dtar.theta_m(params(env)),
+        "rotation_theta_ddot": lambda env: dtar.rotation_theta_ddot(params(env), float(env.get("theta", 0.0))),
+        "rotation_omega_min": lambda env: dtar.rotation_omega_min(params(env)),
+        "rotation_force_min": lambda env: (lambda p: p["m"] * p["e"] * dtar.rotation_omega_min(p) ** 2)(
+            dtar.resolve_params(params(env))),
+        "jamming_omega_min": lambda env: dtar.jamming_omega_min(params(env)),
+        "jamming_force_min": f_jam,
+        "p_x": lambda env: vertex_p(env)[0],
+        "p_y": lambda env: vertex_p(env)[1],
+        "b_x": lambda env: pose(env)["G"][0],
+        "b_y": b_y,
+        "climb_rate": lambda env: dtar.climb_rate(params(env)),
+    }
+    if name not in table:
+        raise AuditError(f"unknown DTAR function '{name}' (known: {', '.join(sorted(table))})")
+    fn = table[name]
+    fn.quantity_name = name
+    return fn
+
+
+def _dtar_admissible(env):
+    from planner import dtar
+    p = {k: float(env[k]) for k in ("w", "h", "d_wall", "mu", "m", "e", "M", "l_e", "omega", "g")}
+    try:
+        ok, _ = dtar.gait_validity(p)
+    except ValueError:
+        return False
+    return bool(ok)
+
+
+# ------------------------------------------------------------------- canonical forms
+def canon(e):
+    """Expanded polynomial form in sin/cos with angle sums expanded (for zero tests)."""
+    e = sp.expand(TR10(sp.expand(e)))
+    for f in sorted(e.atoms(sp.cos), key=sp.default_sort_key):
+        e = e.subs(sp.cos(f.args[0]) ** 2, 1 - sp.sin(f.args[0]) ** 2)
+    return sp.expand(e)
+
+
+def is_zero_symbolic(e):
+    try:
+        e = sp.together(sp.sympify(e))
+        num, _den = sp.fraction(e)
+        return canon(num) == 0
+    except Exception:  # noqa: BLE001 - simplification is best effort
+        return False
+
+
+def nice(e):
+    """Readable form of a derived expression (angle sums recombined)."""
+    if isinstance(e, sp.MatrixBase):
+        return e.applyfunc(nice)
+    try:
+        num, den = sp.fraction(sp.cancel(sp.together(e)))
+        if den == 1:
+            return sp.factor_terms(TR10i(sp.expand(num)))
+        return sp.factor_terms(TR10i(sp.expand(num))) / sp.factor_terms(TR10i(sp.expand(den)))
+    except Exception:  # noqa: BLE001
+        return e
+
+
+def sstr(e):
+    if isinstance(e, sp.MatrixBase):
+        return "[" + ", ".join(sstr(x) for x in e) + "]"
+    return sp.sstr(e, order="lex")
+
+
+# --------------------------------------------------------------------- sampling
+_VEL = re.compile(r".*_dot(_hat)?$")
+_ACC = re.compile(r".*_ddot(_hat)?$")
+
+
+def sample_points(symbols, ctx, rng, n=N_POINTS, admissible=None):
+    """n admissible random values per symbol (dict name -> array), deterministic."""
+    names = sorted({s.name for s in symbols} | (set(ctx.params) if admissible else set()))
+    rows = []
+    tries = 0
+    while len(rows) < n and tries < 50 * n:
+        tries += 1
+        env = {k: _sample_one(k, ctx, rng, near=admissible is not None) for k in names}
+        if admissible is not None and not admissible(env):
+            continue
+        rows.append(env)
+    return {k: np.array([r[k] for r in rows], dtype=float) for k in names}
+
+
+def _sample_one(name, ctx, rng, near=False):
+    if name in ctx.params:
+        d = ctx.params[name].default
+        if near:
+            return d * rng.uniform(0.97, 1.03)
+        unit = ctx.params[name].unit
+        if unit == "rad":
+            return rng.uniform(0.2, 1.4)
+        if d > 0:
+            return d * rng.uniform(0.5, 1.5)
+        return rng.uniform(0.1, 1.0)
+    if name in ("tau", "t"):
+        return rng.uniform(0.0, 2 * math.pi)
+    if _ACC.match(name) or _VEL.match(name):
+        return rng.uniform(-2.0, 2.0)
+    if name.startswith("lambda"):
+        return rng.uniform(-2.0, 2.0)
+    base = name[:-4] if name.endswith("_hat") else name
+    if base in ("theta", "phi", "psi"):
+        return rng.uniform(-1.5, 1.5) if base != "psi" else rng.uniform(0.2, 1.4)
+    if base == "zeta":
+        return rng.uniform(0.5, 1.2) * (1.0 if name.endswith("_hat") else _default(ctx, "l0", 1.0))
+    return rng.uniform(0.3, 1.7)
+
+
+def _default(ctx, name, fallback):
+    return ctx.params[name].default if name in ctx.params else fallback
+
+
+def evaluate(expr, pts):
+    """Evaluate an expression (or a callable of a dict env) at the sample points."""
+    n = len(next(iter(pts.values()))) if pts else 1
+    if callable(expr) and not isinstance(expr, sp.Basic):
+        vals = []
+        for i in range(n):
+            env = {k: v[i] for k, v in pts.items()}
+            try:
+                r = expr(env)
+            except (ValueError, ZeroDivisionError, OverflowError):
+                r = None
+            vals.append(np.nan if r is None else float(r))
+        return np.array(vals, dtype=complex)
+    expr = sp.sympify(expr)
+    missing = sorted(s.name for s in expr.free_symbols if s.name not in pts)
+    if missing:
+        raise AuditError(f"no values for {', '.join(missing)}")
+    with np.errstate(all="ignore"):
+        v = _tree_eval(expr, pts, {})
+    return np.broadcast_to(np.asarray(v, dtype=complex), (n,)).copy()
+
+
+_NP_FUNCS = {
+    sp.sin: np.sin, sp.cos: np.cos, sp.tan: np.tan, sp.asin: np.arcsin, sp.acos: np.arccos,
+    sp.atan: np.arctan, sp.exp: np.exp, sp.log: np.log, sp.Abs: np.abs,
+    sp.sec: lambda x: 1 / np.cos(x), sp.csc: lambda x: 1 / np.sin(x), sp.cot: lambda x: 1 / np.tan(x),
+}
+
+
+def _tree_eval(e, pts, cache):
+    """Numeric value of a sympy tree at the points (complex numpy arrays), memoised."""
+    hit = cache.get(e)
+    if hit is not None:
+        return hit
+    if e.is_Symbol:
+        v = pts[e.name].astype(complex)
+    elif e.is_Number or e.is_NumberSymbol:
+        v = complex(e)
+    elif e.is_Add:
+        v = 0
+        for a in e.args:
+            v = v + _tree_eval(a, pts, cache)
+    elif e.is_Mul:
+        v = 1
+        for a in e.args:
+            v = v * _tree_eval(a, pts, cache)
+    elif e.is_Pow:
+        b = _tree_eval(e.args[0], pts, cache)
+        x = e.args[1]
+        if x.is_Integer:
+            k = int(x)
+            v = b ** k if k >= 0 else 1 / (b ** (-k))
+        elif x == sp.S.Half:
+            v = np.sqrt(b)
+        else:
+            v = b ** _tree_eval(x, pts, cache)
+    elif isinstance(e, sp.atan2):
+        y, x = (np.real(_tree_eval(a, pts, cache)) for a in e.args)
+        v = np.arctan2(y, x).astype(complex)
+    elif e.func in _NP_FUNCS:
+        v = _NP_FUNCS[e.func](_tree_eval(e.args[0], pts, cache))
+    else:
+        f = sp.lambdify(sorted(e.free_symbols, key=lambda s: s.name), e, "numpy")
+        v = f(*[pts[s.name].astype(complex) for s in sorted(e.free_symbols, key=lambda s: s.name)])
+    cache[e] = v
+    return v
+
+
+def close(a, b, tol=REL_TOL):
+    a, b = np.asarray(a, dtype=complex), np.asarray(b, dtype=complex)
+    scale = np.maximum(np.maximum(abs(a), abs(b)), 1e-300)
+    ok = np.isfinite(a) & np.isfinite(b) & ((abs(a - b) <= tol * scale) | (abs(a - b) <= 1e-14))
+    return ok
+
+
+def fmt_num(z):
+    z = complex(z)
+    if not np.isfinite(z):
+        return "nan"
+    if abs(z.imag) > 1e-12 * max(1.0, abs(z.real)):
+        return f"{z.real:.10g}{z.imag:+.10g}j"
+    return f"{z.real:.10g}"
+
+
+# ------------------------------------------------------------- difference analysis
+def split_terms(e):
+    """Top-level terms of an expression in the printed grouping: sums are split and
+    products distribute over a sum factor; powers and functions stay whole."""
+    e = sp.sympify(e)
+    if e.is_Add:
+        out = []
+        for a in e.args:
+            out += split_terms(a)
+        return out
+    if e.is_Mul:
+        adds = [a for a in e.args if a.is_Add and not _rate_bracket(a)]
+        if adds:
+            first = adds[0]
+            rest = sp.Mul(*[a for a in e.args if a is not first])
+            out = []
+            for t in split_terms(first):
+                out += split_terms(rest * t)
+            return out
+    return [e]
+
+
+def _rate_bracket(a):
+    """A bracket of velocities or accelerations such as (theta_dot - phi_dot)."""
+    return all(any(_VEL.match(s.name) or _ACC.match(s.name) for s in t.free_symbols) and len(t.free_symbols) == 1
+               for t in a.args)
+
+
+def _trig_calls(e):
+    return sorted(e.atoms(sp.sin, sp.cos, sp.tan), key=sp.default_sort_key)
+
+
+def _term_candidates(t, allsyms, angle_syms):
+    """(kind, description, replacement) alternatives of one printed term."""
+    out = [("extra_term", "extra term", sp.Integer(0)), ("sign", "sign flipped", -t)]
+    for f in _trig_calls(t):
+        if isinstance(f, (sp.sin, sp.cos)):
+            g = (sp.cos if isinstance(f, sp.sin) else sp.sin)(f.args[0])
+            out.append(("sin_cos", f"{sstr(f)} printed for {sstr(g)}", t.xreplace({f: g})))
+        arg = f.args[0]
+        parts = sp.Add.make_args(arg)
+        if len(parts) > 1:
+            for i in range(len(parts)):
+                g = f.func(sp.Add(*[(-q if j == i else q) for j, q in enumerate(parts)]))
+                out.append(("argument", f"{sstr(f)} printed for {sstr(g)}", t.xreplace({f: g})))
+                g = f.func(sp.Add(*[q for j, q in enumerate(parts) if j != i]))
+                out.append(("argument", f"{sstr(f)} printed for {sstr(g)}", t.xreplace({f: g})))
+        for a in angle_syms:
+            if a not in arg.free_symbols:
+                g = f.func(arg + a)
+                out.append(("argument", f"{sstr(f)} printed for {sstr(g)}", t.xreplace({f: g})))
+                for s in sorted(arg.free_symbols, key=lambda x: x.name):
+                    g = f.func(arg.xreplace({s: a}))
+                    out.append(("argument", f"{sstr(f)} printed for {sstr(g)}", t.xreplace({f: g})))
+    for a in angle_syms:
+        if a in t.free_symbols:
+            base = a.name[:-4] if a.name.endswith("_hat") else a.name
+            hat = "_hat" if a.name.endswith("_hat") else ""
+            flip = {S(base + suf + hat): -S(base + suf + hat) for suf in ("", "_dot", "_ddot")}
+            out.append(("angle_sign", f"sign of {base} flipped", t.xreplace(flip)))
+    swaps = []
+    for s in sorted(t.free_symbols, key=lambda x: x.name):
+        for p in allsyms:
+            if p != s and (_sym_class(p) == _sym_class(s) or _base_name(p) == _base_name(s)):
+                swaps.append((f"{s} printed for {p}", t.xreplace({s: p})))
+    out += [("symbol", d, r) for d, r in swaps]
+    trig = [f for f in _trig_calls(t) if isinstance(f, (sp.sin, sp.cos))]
+    if trig:
+        sc = {f: (sp.cos if isinstance(f, sp.sin) else sp.sin)(f.args[0]) for f in trig}
+        for d, r in swaps:
+            out.append(("symbol", d + " and sin/cos swapped", r.xreplace(sc)))
+    return out
+
+
+def _base_name(s):
+    return re.sub(r"(_d+dot|_dot)?(_hat)?$", "", s.name)
+
+
+def _sym_class(s):
+    n = s.name
+    if _ACC.match(n):
+        return "acc"
+    if _VEL.match(n):
+        return "vel"
+    return "other"
+
+
+def _factor_candidates(symbols):
+    facs = []
+    syms = sorted(symbols, key=lambda x: x.name)
+    for s in syms:
+        facs += [s, 1 / s, s ** 2, 1 / s ** 2]
+    for a, b in combinations(syms, 2):
+        facs += [a * b, 1 / (a * b), a / b, b / a]
+    facs += [sp.Integer(2), sp.Rational(1, 2), sp.Integer(-2), sp.Rational(-1, 2)]
+    return facs
+
+
+class _Evaluator:
+    """Values of expressions at fixed points, with the scalar binds substituted."""
+
+    def __init__(self, pts, binds):
+        self.pts = pts
+        self.binds = binds
+        self.cache = {}
+        self.tree = {}
+
+    def __call__(self, e):
+        e = sp.sympify(e)
+        if e not in self.cache:
+            x = e.xreplace(self.binds) if self.binds else e
+            missing = sorted(s.name for s in x.free_symbols if s.name not in self.pts)
+            if missing:
+                raise AuditError(f"no values for {', '.join(missing)}")
+            n = len(next(iter(self.pts.values()))) if self.pts else 1
+            with np.errstate(all="ignore"):
+                v = _tree_eval(x, self.pts, self.tree)
+            self.cache[e] = np.broadcast_to(np.asarray(v, dtype=complex), (n,)).copy()
+        return self.cache[e]
+
+
+def _trivial_den(den):
+    """A denominator made of parameters only, such as (1 + mu): analyse term by term."""
+    return not any(s.name in _COORD_NAMES or _VEL.match(s.name) or _ACC.match(s.name)
+                   or s.name.endswith("_hat") for s in den.free_symbols) and True
+
+
+_COORD_NAMES = set()
+
+
+def _const_ratio(a, b):
+    ok = np.isfinite(a) & np.isfinite(b) & (abs(b) > 1e-300)
+    if ok.sum() < 3:
+        return None
+    r = a[ok] / b[ok]
+    if np.allclose(r, r[0], rtol=1e-9, atol=0) and abs(r[0].imag) < 1e-12 * abs(r[0]):
+        return sp.nsimplify(float(r[0].real), rational=True, tolerance=1e-9)
+    return None
+
+
+def explain_difference(P, D, ev, ctx):
+    """Smallest parts in which printed P differs from derived D, by numeric test of
+    single and paired term edits. Returns (changes, fixed printed expression or None)."""
+    vP, vD = ev(P), ev(D)
+    terms, chosen = _search(P, D, ev, ctx, pairs=False)
+    if chosen:
+        return _changes(terms, chosen, [])
+    k = _const_ratio(vP, vD)
+    if k is not None and k != 0:
+        if k == -1:
+            return [{"kind": "global_sign", "printed": sstr(P), "corrected": sstr(-P),
+                     "detail": "global sign flip: printed = -(derived)"}], -P
+        return [{"kind": "global_factor", "printed": sstr(P), "corrected": sstr(P / k),
+                 "detail": f"constant factor: printed = {sstr(k)} * derived"}], P / k
+    swapped = P.xreplace({f: (sp.cos if isinstance(f, sp.sin) else sp.sin)(f.args[0])
+                          for f in P.atoms(sp.sin, sp.cos)})
+    if swapped != P and np.all(close(ev(swapped), vD)):
+        return [{"kind": "sin_cos", "printed": sstr(P), "corrected": sstr(swapped),
+                 "detail": "sin and cos swapped throughout"}], swapped
+    # rational expressions: compare numerators and denominators
+    num_p, den_p = sp.fraction(sp.together(P))
+    if not _trivial_den(den_p):
+        num_d, den_d = sp.fraction(sp.cancel(sp.together(D.xreplace(ev.binds) if ev.binds else D)))
+        c = _const_ratio(ev(num_p), ev(num_d))
+        if c is not None and c != 0:
+            ch, fixed = explain_difference_terms(den_p, sp.expand(c * den_d), ev, ctx)
+            for x in ch:
+                x["where"] = "denominator"
+            return ([{"kind": "denominator", "printed": sstr(den_p), "corrected": sstr(nice(c * den_d)),
+                      "detail": "the numerator agrees; the denominator differs"}] + ch,
+                    (num_p / fixed) if fixed is not None else None)
+        c = _const_ratio(ev(den_p), ev(den_d))
+        if c is not None and c != 0:
+            ch, fixed = explain_difference_terms(num_p, sp.expand(c * num_d), ev, ctx)
+            for x in ch:
+                x["where"] = "numerator"
+            return ([{"kind": "numerator", "printed": sstr(num_p), "corrected": sstr(nice(c * num_d)),
+                      "detail": "the denominator agrees; the numerator differs"}] + ch,
+                    (fixed / den_p) if fixed is not None else None)
+    return explain_difference_terms(P, D, ev, ctx)
+
+
+_ORDER = {"sign": 0, "sin_cos": 1, "argument": 2, "angle_sign": 2, "symbol": 3, "factor": 4, "extra_term": 5,
+          "group_factor": 6}
+
+
+def _candidates(terms, ev, ctx, syms):
+    angle_syms = sorted([s for s in syms if re.fullmatch(r"(theta|phi|psi|alpha|tau)(_hat)?", s.name)],
+                        key=lambda x: x.name)
+    allsyms = sorted(syms, key=lambda x: x.name)
+    facs = _factor_candidates([s for s in syms if not _VEL.match(s.name) and not _ACC.match(s.name)])
+    facs += [s for s in allsyms if _VEL.match(s.name) or _ACC.match(s.name)]
+    fac_vals = [(f, ev(f)) for f in facs]
+    cands = []
+    seen = set()
+    for i, t in enumerate(terms):
+        vt = ev(t)
+        for kind, desc, rep in _term_candidates(t, allsyms, angle_syms):
+            key = (i, rep)
+            if key in seen:
+                continue
+            seen.add(key)
+            cands.append((i, kind, desc, rep, ev(rep) - vt))
+        for f, vf in fac_vals:
+            cands.append((i, "factor", f"missing factor {sstr(f)}", _Lazy(t, f), vt * vf - vt))
+    return cands
+
+
+class _Lazy:
+    """A term times a factor, built only when the edit is reported."""
+
+    def __init__(self, t, f):
+        self.t, self.f = t, f
+
+    def build(self):
+        return self.t * self.f
+
+
+def _built(r):
+    return r.build() if isinstance(r, _Lazy) else r
+
+
+def _search(P, D, ev, ctx, pairs=True):
+    terms = split_terms(P)
+    resid = ev(D) - ev(P)
+    syms = set(P.free_symbols) | set(D.free_symbols) | set().union(*[set(v.free_symbols) for v in ev.binds.values()]) \
+        if ev.binds else set(P.free_symbols) | set(D.free_symbols)
+    syms = {s for s in syms if s not in ev.binds}
+    cands = _candidates(terms, ev, ctx, syms)
+    mask = np.isfinite(resid)
+    for c in cands:
+        mask &= np.isfinite(c[4])
+    if mask.sum() < 3:
+        return terms, []
+
+    def fits(delta):
+        return bool(np.all(close(delta[mask], resid[mask], 1e-9)))
+    singles = sorted([c for c in cands if fits(c[4])], key=lambda c: (_ORDER[c[1]], c[0]))
+    if singles:
+        return terms, [singles[0]]
+    return terms, (_pair_search(cands, resid, mask) if pairs else [])
+
+
+def _changes(terms, chosen, prefix):
+    rep = {i: _built(r) for i, _k, _d, r, _v in chosen}
+    fixed = sp.Add(*[rep.get(i, t) for i, t in enumerate(terms)])
+    changes = list(prefix)
+    for i, kind, desc, r, _v in chosen:
+        changes.append({"kind": kind, "printed": sstr(terms[i]), "corrected": sstr(rep[i]), "detail": desc})
+    return changes, fixed
+
+
+def explain_difference_terms(P, D, ev, ctx):
+    terms, chosen = _search(P, D, ev, ctx)
+    prefix = []
+    if not chosen:
+        # a factor printed on a whole bracket, then one or two edits inside
+        for a in sp.Add.make_args(P):
+            if not a.is_Mul or not any(x.is_Add for x in a.args):
+                continue
+            for s in sorted([x for x in a.args if x.is_Symbol], key=lambda x: x.name):
+                P1 = P - a + a / s
+                t1, ch1 = _search(P1, D, ev, ctx) if not np.all(close(ev(P1), ev(D))) else (None, "done")
+                if ch1:
+                    prefix = [{"kind": "group_factor", "printed": sstr(a), "corrected": sstr(a / s),
+                               "detail": f"extra factor {s} on a bracket"}]
+                    if ch1 == "done":
+                        return prefix, P1
+                    terms, chosen, P = t1, ch1, P1
+                    break
+            if prefix:
+                break
+    if chosen:
+        return _changes(terms, chosen, prefix)
+    # not one or two term edits: report the residual itself (missing/extra terms)
+    Dv = D.xreplace(ev.binds) if ev.binds else D
+    Pv = P.xreplace(ev.binds) if ev.binds else P
+    diff = nice(sp.expand(canon(Dv) - canon(Pv)))
+    if sp.count_ops(diff) < 80:
+        return [{"kind": "missing_terms", "printed": "", "corrected": sstr(diff),
+                 "detail": f"no one or two term edit explains it; derived - printed = {sstr(diff)}"}], None
+    return [{"kind": "rewrite", "printed": sstr(P), "corrected": sstr(nice(Dv)),
+             "detail": "no single or paired term edit reproduces the derived expression"}], None
+
+
+def _dedupe(cands, mask):
+    """Drop edits that change nothing and keep one edit per distinct effect."""
+    best = {}
+    for k, c in enumerate(cands):
+        d = c[4][mask]
+        if not np.all(np.isfinite(d)) or np.all(abs(d) < 1e-13):
+            continue
+        key = np.round(np.concatenate([d.real, d.imag]), 9).tobytes() if False else \
+            tuple(float(f"{x:.9g}") for x in np.concatenate([d.real, d.imag]))
+        rank = (_ORDER[c[1]], c[0], k)
+        if key not in best or rank < best[key][0]:
+            best[key] = (rank, c)
+    return [v[1] for _, v in sorted(best.items(), key=lambda kv: kv[1][0])]
+
+
+def _pair_search(cands, resid, mask):
+    """Two edits in two different terms whose deltas add up to the residual."""
+    cands = _dedupe(cands, mask)
+    if len(cands) < 2:
+        return []
+    V = np.array([c[4][mask] for c in cands])
+    r = resid[mask]
+    terms = np.array([c[0] for c in cands])
+    rng = np.random.RandomState(12345)
+    w = rng.normal(size=V.shape[1])
+    s = (V @ w).real
+    target = float((r @ w).real)
+    idx = np.argsort(s, kind="stable")
+    sr = s[idx]
+    scale = max(abs(target), 1e-300)
+    best = None
+    rscale = np.maximum(abs(r), 1e-300)
+    for a in range(len(cands)):
+        need = target - s[a]
+        tol = 1e-7 * (scale + abs(s[a]))
+        lo = np.searchsorted(sr, need - tol)
+        hi = np.searchsorted(sr, need + tol)
+        if hi <= lo:
+            continue
+        js = idx[lo:hi]
+        js = js[(js != a) & (terms[js] != terms[a])]
+        if not len(js):
+            continue
+        err = abs(V[js] + V[a] - r) / np.maximum(rscale, np.maximum(abs(V[js]), abs(V[a])))
+        ok = js[np.all(err <= 1e-8, axis=1)]
+        for j in ok:
+            key = (_ORDER[cands[a][1]] + _ORDER[cands[j][1]], min(cands[a][0], cands[j][0]),
+                   max(cands[a][0], cands[j][0]), min(a, j))
+            if best is None or key < best[0]:
+                best = (key, sorted([cands[a], cands[j]], key=lambda c: c[0]))
+    return best[1] if best else []
+
+
+# ------------------------------------------------------------------ item evaluation
+class Item:
+    def __init__(self, raw, file_defaults, where):
+        self.raw = raw
+        self.ref = str(raw.get("ref", ""))
+        if not self.ref:
+            raise AuditError(f"{where}: item without 'ref'")
+        self.part = str(raw.get("part", ""))
+        self.where = f"{where} ({self.ref}{'/' + self.part if self.part else ''})"
+        self.quantity = raw.get("quantity")
+        self.phase = raw.get("phase", file_defaults.get("phase"))
+        self.note = raw.get("note", "")
+        self.printed = raw.get("printed")
+        self.table = raw.get("table")
+        self.solve_for = raw.get("solve_for")
+        self.numeric = bool(raw.get("numeric", False))
+        self.reason = raw.get("not_comparable")
+
+    @property
+    def key(self):
+        return f"{self.ref}/{self.part}" if self.part else self.ref
+
+
+def _seed(key):
+    return zlib.crc32(key.encode("utf-8")) & 0x7FFFFFFF
+
+
+def _build_subs(raw_map, where):
+    return {S(k): parse(v, f"{where}: {k}") for k, v in sorted((raw_map or {}).items())}
+
+
+class Auditor:
+    def __init__(self, ctx, doc, path):
+        self.ctx = ctx
+        self.doc = doc
+        self.path = path
+        self.symbols = dict(doc.get("symbols", {}))
+        self.conventions = doc.get("conventions", {})
+        self.defaults = {"phase": doc.get("model", {}).get("phase")}
+
+    def mapping_for(self, item):
+        raw = dict(self.symbols)
+        for cname in item.raw.get("conventions", []):
+            if cname not in self.conventions:
+                raise AuditError(f"{item.where}: unknown convention '{cname}'")
+            raw.update(self.conventions[cname].get("subs", {}))
+        raw.update(item.raw.get("symbols", {}))
+        return raw
+
+    def printed_expr(self, item, text):
+        """(printed expr in spec symbols with scalar binds kept as symbols, mapping, binds)."""
+        where = item.where
+        extra = {}
+        binds = {}
+        for k, q in item.raw.get("bind", {}).items():
+            v = self.ctx.resolve(q, item.raw.get("bind_phase", item.phase))
+            if isinstance(v, sp.MatrixBase):
+                extra[k] = sp.Matrix(v)
+            else:
+                binds[S(k)] = sp.sympify(v)
+        for k, v in item.raw.get("define", {}).items():
+            extra[k] = parse(v, f"{where}: define {k}", extra)
+        e = parse(text, where, extra)
+        mapping = _build_subs(self.mapping_for(item), where)
+
+        def apply(x):
+            return sp.sympify(x).xreplace(mapping)
+        if isinstance(e, sp.MatrixBase):
+            return e.applyfunc(apply), mapping, binds
+        return apply(e), mapping, binds
+
+    def run_item(self, item):
+        base = {"ref": item.ref}
+        if item.part:
+            base["part"] = item.part
+        if item.quantity:
+            base["quantity"] = item.quantity
+        if item.note:
+            base["note"] = item.note
+        try:
+            if item.reason:
+                return {**base, "status": "not_comparable", "detail": item.reason}
+            if item.table is not None:
+                return {**base, **self.run_table(item)}
+            if item.printed is None or not item.quantity:
+                return {**base, "status": "not_comparable", "detail": "item has no printed expression or no quantity"}
+            if item.numeric:
+                return {**base, **self.run_numeric(item)}
+            return {**base, **self.run_symbolic(item)}
+        except (AuditError, ValueError) as exc:
+            return {**base, "status": "not_comparable", "detail": str(exc)}
+
+    # -- symbolic items
+    def run_symbolic(self, item):
+        P, mapping, binds = self.printed_expr(item, item.printed)
+        D = self.ctx.resolve(item.quantity, item.phase)
+        if callable(D) and not isinstance(D, sp.Basic):
+            return self.compare_numeric_fn(item, P.xreplace(binds), D)
+        if isinstance(D, sp.MatrixBase) or isinstance(P, sp.MatrixBase):
+            P = sp.Matrix(P) if isinstance(P, sp.MatrixBase) else sp.Matrix([P])
+            D = sp.Matrix(D) if isinstance(D, sp.MatrixBase) else sp.Matrix([D])
+            if P.shape != D.shape:
+                return {"status": "not_comparable",
+                        "detail": f"printed has shape {P.shape}, {item.quantity} has shape {D.shape}"}
+            comps = []
+            for i in range(len(P)):
+                r = self.compare(item, P[i], D[i], mapping, binds, suffix=f"[{i}]")
+                r["component"] = i
+                comps.append(r)
+            st = "differs" if any(c["status"] == "differs" for c in comps) else \
+                ("equal" if all(c["status"] == "equal" for c in comps) else "not_comparable")
+            bad = [c for c in comps if c["status"] != "equal"]
+            detail = "all components equal" if not bad else \
+                "; ".join(f"component {c['component']}: {c['detail']}" for c in bad)
+            out = {"status": st, "detail": detail, "components": comps}
+            if st == "differs":
+                out["corrected"] = "[" + ", ".join(c.get("corrected", c.get("printed", "")) for c in comps) + "]"
+                ce = next(c["counterexample"] for c in comps if c["status"] == "differs")
+                out["counterexample"] = ce
+            return out
+        return self.compare(item, P, D, mapping, binds)
+
+    def compare(self, item, P, D, mapping, binds=None, suffix=""):
+        binds = binds or {}
+        item_symbols = {S(n) for n in _IDENT.findall(str(item.printed))}
+        if item.solve_for:
+            if isinstance(P, sp.Equality) or True:
+                var = S(item.solve_for)
+                var = mapping.get(var, var)
+                eq = P if isinstance(P, sp.Equality) else sp.Eq(P, 0)
+                sol = sp.solve(eq, var, dict=True)
+                if len(sol) != 1:
+                    return {"status": "not_comparable",
+                            "detail": f"the printed equation has {len(sol)} solutions for {item.solve_for}"}
+                P = sol[0][var]
+        elif isinstance(P, sp.Equality):
+            P = P.lhs - P.rhs
+        out = {"printed": sstr(P)}
+        inv, expr_inv = _inverse_mapping(mapping, item_symbols)
+
+        def to_paper(e):
+            e = sp.sympify(e)
+            e = e.subs(expr_inv) if expr_inv else e
+            return e.xreplace(inv)
+        Pv = sp.sympify(P).xreplace(binds)
+        diff = Pv - sp.sympify(D)
+        rng = np.random.RandomState(_seed(item.key + suffix))
+        syms = set(Pv.free_symbols) | set(sp.sympify(D).free_symbols)
+        if is_zero_symbolic(diff):
+            return {**out, "status": "equal", "detail": "symbolically equal" +
+                    (" after the declared substitutions" if mapping else ""), "method": "symbolic"}
+        pts = sample_points(syms, self.ctx, rng)
+        vP, vD = evaluate(Pv, pts), evaluate(D, pts)
+        ok = close(vP, vD)
+        if np.all(ok):
+            return {**out, "status": "equal", "method": "numeric",
+                    "detail": f"equal at {N_POINTS} random points to {REL_TOL:g} relative "
+                              "(simplification inconclusive)"}
+        k = int(np.argmin(ok))
+        ce = {"point": {s: float(f"{pts[s][k]:.6g}") for s in sorted(pts)},
+              "printed": fmt_num(vP[k]), "derived": fmt_num(vD[k])}
+        ev = _Evaluator({k: v[:N_EXPLAIN] for k, v in pts.items()}, binds)
+        changes, fixed = explain_difference(sp.sympify(P), sp.sympify(D), ev, self.ctx)
+        if fixed is not None and np.all(close(evaluate(fixed.xreplace(binds), pts), vD)):
+            corrected = to_paper(fixed)
+        else:
+            corrected = to_paper(nice(D))
+        for c in changes:
+            for fld in ("printed", "corrected"):
+                if c.get(fld):
+                    try:
+                        c[fld] = sstr(to_paper(parse(c[fld])))
+                    except AuditError:
+                        pass
+            c["detail"] = _paperize(c["detail"], inv)
+        detail = "; ".join(_change_line(c) for c in changes)
+        return {**out, "status": "differs", "detail": detail, "changes": changes,
+                "corrected": sstr(corrected), "counterexample": ce}
+
+    def compare_numeric_fn(self, item, P, fn):
+        rng = np.random.RandomState(_seed(item.key))
+        syms = set(P.free_symbols) if isinstance(P, sp.Basic) else set()
+        adm = _dtar_admissible if self.ctx.name == "dtar" else None
+        pts = sample_points(syms, self.ctx, rng, admissible=adm)
+        vP = evaluate(P, pts)
+        vD = evaluate(fn, pts)
+        ok = close(vP, vD)
+        out = {"printed": sstr(P)}
+        if np.all(ok):
+            return {**out, "status": "equal", "method": "numeric",
+                    "detail": f"equal to {item.quantity} at {N_POINTS} random admissible points to {REL_TOL:g} relative"}
+        k = int(np.argmin(ok))
+        ce = {"point": {s: float(f"{pts[s][k]:.6g}") for s in sorted(pts)},
+              "printed": fmt_num(vP[k]), "derived": fmt_num(vD[k])}
+        notes = []
+        if not np.isfinite(vP[k]) or abs(complex(vP[k]).imag) > 0:
+            notes.append("the printed expression is not real there")
+        r = vP / vD
+        if np.all(np.isfinite(r)) and np.allclose(r, r[0], rtol=1e-6):
+            notes.append(f"printed = {fmt_num(r[0])} * derived (constant ratio)")
+        else:
+            rel = np.abs(vP - vD) / np.maximum(abs(vD), 1e-300)
+            good = np.isfinite(rel)
+            if good.any():
+                notes.append(f"relative error {np.min(rel[good]):.3g} to {np.max(rel[good]):.3g}")
+        return {**out, "status": "differs", "method": "numeric",
+                "detail": f"differs from {item.quantity} ({'; '.join(notes) or 'see counterexample'})",
+                "corrected": f"{item.quantity} (numeric)", "counterexample": ce}
+
+    # -- numeric structural items (matrix formulas such as Eq 2.6)
+    def run_numeric(self, item):
+        binds = {k: self.ctx.resolve(q, item.raw.get("bind_phase", item.phase))
+                 for k, q in sorted(item.raw.get("bind", {}).items())}
+        D = self.ctx.resolve(item.quantity, item.phase)
+        Dm = sp.Matrix(D) if isinstance(D, sp.MatrixBase) else sp.Matrix([D])
+        ph = self.ctx._phase(item.phase)
+        syms = set(Dm.free_symbols)
+        for v in binds.values():
+            syms |= set(sp.Matrix(v).free_symbols) if isinstance(v, sp.MatrixBase) else set(sp.sympify(v).free_symbols)
+        syms = {s.xreplace(ph.prescribed_subs) if False else s for s in syms}
+        rng = np.random.RandomState(_seed(item.key))
+        pts = sample_points(syms, self.ctx, rng)
+        n = N_POINTS
+        ns = {"inv": lambda a: np.linalg.inv(a), "sin": np.sin, "cos": np.cos, "sqrt": np.sqrt,
+              "transpose": lambda a: a.T}
+
+        def mat_at(v, i):
+            env = {S(k): float(a[i]) for k, a in pts.items()}
+            if isinstance(v, sp.MatrixBase):
+                return np.matrix(np.array(v.xreplace(env).evalf(), dtype=float))
+            return float(sp.sympify(v).xreplace(env))
+        fails = []
+        vp_all, vd_all = [], []
+        for i in range(min(n, 12)):
+            loc = dict(ns)
+            for k, v in binds.items():
+                loc[k] = mat_at(v, i)
+            try:
+                vp = np.asarray(eval(item.printed, {"__builtins__": {}}, loc), dtype=float).ravel()  # noqa: S307
+            except Exception as exc:  # noqa: BLE001
+                return {"status": "not_comparable", "detail": f"cannot evaluate the printed formula: {exc}"}
+            vd = np.asarray(mat_at(Dm, i), dtype=float).ravel()
+            vp_all.append(vp)
+            vd_all.append(vd)
+            if vp.shape != vd.shape or not np.all(close(vp, vd)):
+                fails.append(i)
+        if not fails:
+            return {"status": "equal", "method": "numeric", "printed": item.printed,
+                    "detail": f"equal to {item.quantity} at {min(n, 12)} random states "
+                              f"(formula evaluated with the model's {', '.join(sorted(binds))})"}
+        i = fails[0]
+        ce = {"point": {s: float(f"{pts[s][i]:.6g}") for s in sorted(pts)},
+              "printed": "[" + ", ".join(fmt_num(x) for x in vp_all[i]) + "]",
+              "derived": "[" + ", ".join(fmt_num(x) for x in vd_all[i]) + "]"}
+        extra = ""
+        if vp_all[i].shape == vd_all[i].shape and np.allclose(vp_all[i], -vd_all[i], rtol=1e-9):
+            extra = " (global sign flip)"
+        return {"status": "differs", "method": "numeric", "printed": item.printed,
+                "detail": f"differs from {item.quantity}{extra}", "corrected": item.quantity,
+                "counterexample": ce}
+
+    # -- table cells
+    def run_table(self, item):
+        t = item.table
+        where = item.where
+        if "printed" not in t:
+            raise AuditError(f"{where}: table without 'printed'")
+        printed_txt = str(t["printed"])
+        printed_val, tol = _printed_value(printed_txt)
+        inputs = {k: float(v) for k, v in sorted(t.get("inputs", {}).items())}
+        units = dict(t.get("units", {}))
+        mapping_raw = self.mapping_for(item)
+        formula = None
+        problems = []
+        info = {"printed": printed_txt}
+        # the formula in the paper's symbols (evaluated with the paper's inputs)
+        if "formula" in t:
+            formula = parse(t["formula"], where)
+            defs = {S(k): parse(v, where) for k, v in sorted(item.raw.get("define", {}).items())}
+            for _ in range(5):
+                formula = formula.xreplace(defs)
+            info["formula"] = t["formula"]
+        # dimensions of the paper symbols
+        dims = {}
+        for name in sorted({s.name for s in (formula.free_symbols if formula is not None else [])} | set(inputs)):
+            if name in units:
+                dims[name] = U.parse_unit(units[name])
+            elif name in mapping_raw and mapping_raw[name] in self.ctx.params:
+                dims[name] = self.ctx.params[mapping_raw[name]].dim
+            elif name in self.ctx.params:
+                dims[name] = self.ctx.params[name].dim
+        dimensionless_expected = bool(t.get("dimensionless", str(item.quantity or "").startswith("group.")))
+        if formula is not None and dimensionless_expected:
+            try:
+                d = U.dimension_of(formula, dims)
+                if d != U.DIMENSIONLESS:
+                    problems.append(f"the printed formula {t['formula']} is not dimensionless "
+                                    f"(units {U.format_dim(d)})")
+            except U.UnitError as exc:
+                problems.append(f"units: {exc}")
+        # compare the formula with the model's quantity
+        derived_expr = None
+        fn = None
+        if item.quantity:
+            D = self.ctx.resolve(item.quantity, item.phase)
+            if callable(D) and not isinstance(D, sp.Basic):
+                fn = D
+            else:
+                derived_expr = sp.sympify(D)
+        mapping = _build_subs(mapping_raw, where)
+        inv = {v: k for k, v in mapping.items() if isinstance(v, sp.Symbol)}
+        if formula is not None and derived_expr is not None:
+            fm = formula.xreplace(mapping)
+            if not is_zero_symbolic(sp.cancel(fm - derived_expr)) and not _num_equal(fm, derived_expr, self.ctx, item.key):
+                problems.append(f"the printed formula {t['formula']} is not the model's "
+                                f"{item.quantity} = {sstr(derived_expr.xreplace(inv))}")
+        # value from the printed formula
+        env = {S(k): v for k, v in inputs.items()}
+        val = None
+        if formula is not None:
+            missing = sorted(s.name for s in formula.free_symbols if s.name not in inputs)
+            if missing:
+                problems.append(f"the formula uses {', '.join(missing)}, which the table does not print")
+            else:
+                val = complex(sp.N(formula.xreplace(env), 15))
+                info["formula_value"] = fmt_num(val)
+        dval = None
+        if derived_expr is not None:
+            de = derived_expr.xreplace(inv)
+            miss = sorted(s.name for s in de.free_symbols if s.name not in inputs)
+            if not miss:
+                dval = complex(sp.N(de.xreplace(env), 15))
+                info["derived_value"] = fmt_num(dval)
+        elif fn is not None:
+            penv = {mapping_raw.get(k, k): v for k, v in inputs.items()}
+            try:
+                r = fn(penv)
+                dval = complex(r) if r is not None else None
+            except ValueError as exc:
+                problems.append(f"{item.quantity}: {exc}")
+            if dval is not None:
+                info["derived_value"] = fmt_num(dval)
+        matches = val is not None and _matches(val, printed_val, tol)
+        if val is not None and not matches:
+            problems.append(f"the printed value {printed_txt} does not match the formula's value {fmt_num(val)}")
+        if dval is not None and not _matches(dval, printed_val, tol):
+            if matches:
+                problems.append(f"the printed value matches the printed formula but not the model's "
+                                f"{item.quantity} = {fmt_num(dval)}")
+        variants = []
+        if problems:
+            base_exprs = []
+            if formula is not None:
+                base_exprs.append(("printed formula", formula))
+            if derived_expr is not None:
+                base_exprs.append((f"model {item.quantity}", derived_expr.xreplace(inv)))
+            for label, f in base_exprs:
+                for vname, vexpr in _variants(f, inputs):
+                    if vexpr.free_symbols - set(env):
+                        continue
+                    try:
+                        v = complex(sp.N(vexpr.xreplace(env), 15))
+                    except (TypeError, ValueError):
+                        continue
+                    if _matches(v, printed_val, tol):
+                        variants.append({"of": label, "variant": vname, "expression": sstr(vexpr),
+                                         "value": fmt_num(v)})
+                        if len([x for x in variants if x["of"] == label]) >= 3:
+                            break
+            info["variants"] = variants
+        if not problems:
+            return {**info, "status": "equal",
+                    "detail": f"printed {printed_txt} = {t.get('formula', item.quantity)} = "
+                              f"{fmt_num(val if val is not None else dval)} (to the printed precision)"}
+        detail = "; ".join(problems)
+        if variants:
+            detail += "; " + "; ".join(f"{v['variant']} of the {v['of']}, {v['expression']} = {v['value']}, "
+                                       f"reproduces {printed_txt}" for v in variants)
+        elif val is not None and not matches:
+            detail += "; no simple variant of the formula reproduces the printed value"
+        corrected = None
+        if derived_expr is not None:
+            corrected = sstr(derived_expr.xreplace(inv))
+            if dval is not None:
+                corrected += f" = {_round_like(dval, printed_txt)}"
+        elif dval is not None:
+            corrected = f"{item.quantity} = {_round_like(dval, printed_txt)}"
+        out = {**info, "status": "differs", "detail": detail}
+        if corrected:
+            out["corrected"] = corrected
+        out["counterexample"] = {"point": {k: inputs[k] for k in sorted(inputs)}, "printed": printed_txt,
+                                 "derived": fmt_num(dval) if dval is not None else (fmt_num(val) if val is not None else "n/a")}
+        return out
+
+
+def _num_equal(a, b, ctx, key):
+    rng = np.random.RandomState(_seed(key + "#formula"))
+    pts = sample_points(set(a.free_symbols) | set(b.free_symbols), ctx, rng, n=20)
+    try:
+        return bool(np.all(close(evaluate(a, pts), evaluate(b, pts))))
+    except AuditError:
+        return False
+
+
+def _round_like(z, printed):
+    z = complex(z).real
+    if "." in printed and "e" not in printed.lower() and "/" not in printed:
+        nd = len(printed.split(".")[1])
+        return f"{z:.{nd}f}"
+    return f"{z:.6g}"
+
+
+def _matches(v, printed_val, tol):
+    """The printed number is v rounded, or v truncated, to the printed precision."""
+    v = complex(v)
+    if not np.isfinite(v) or abs(v.imag) > 1e-12 * max(1.0, abs(v.real)):
+        return False
+    v = v.real
+    if abs(v - printed_val) <= tol:
+        return True
+    ulp = 2 * tol / (1 + 1e-9)
+    return ulp > 1e-12 and 0 <= (abs(v) - abs(printed_val)) < ulp and np.sign(v) == np.sign(printed_val)
+
+
+def _printed_value(txt):
+    """Printed number and its tolerance (half a unit of the last printed digit)."""
+    s = txt.strip()
+    if "/" in s:  # an exact fraction such as 7/3 ('2 1/3' in the table)
+        v = float(Fraction(s.replace(" ", "")))
+        return v, 1e-9 * max(1.0, abs(v))
+    d = Decimal(s)
+    exp = d.as_tuple().exponent
+    tol = 0.5 * 10.0 ** exp if isinstance(exp, int) else 0.0
+    return float(d), tol * (1 + 1e-9) + 1e-15
+
+
+def _variants(f, inputs):
+    """Simple variants of a formula: powers, a missing or extra factor, a swapped symbol."""
+    out = [("inverse", 1 / f), ("square root", sp.sqrt(f)), ("inverse square root", 1 / sp.sqrt(f)),
+           ("square", f ** 2), ("inverse square", 1 / f ** 2)]
+    names = sorted(inputs)
+    for k in names:
+        s = S(k)
+        out += [(f"missing factor {k}", f * s), (f"extra factor {k}", f / s),
+                (f"missing factor {k}^2", f * s ** 2), (f"extra factor {k}^2", f / s ** 2)]
+    for s in sorted(f.free_symbols, key=lambda x: x.name):
+        for k in names:
+            if k != s.name:
+                out.append((f"{s.name} replaced by {k}", f.xreplace({s: S(k)})))
+    for k in ("2", "pi", "2*pi"):
+        c = sp.sympify(k)
+        out += [(f"missing factor {k}", f * c), (f"extra factor {k}", f / c)]
+    return out
+
+
+def _inverse_mapping(mapping, printed_symbols):
+    """spec symbol -> paper symbol (only for paper symbols used in the printed text;
+    a paper symbol spelled like the spec symbol wins), spec expression -> paper symbol."""
+    inv, expr_inv = {}, {}
+    for k in sorted(mapping, key=lambda x: x.name):
+        v = mapping[k]
+        if k not in printed_symbols:
+            continue
+        if isinstance(v, sp.Symbol):
+            if v not in inv or k.name == v.name:
+                inv[v] = k
+        elif not v.is_Number and v not in expr_inv and not v.could_extract_minus_sign():
+            expr_inv[v] = k
+    for v in list(inv):
+        if v in printed_symbols and v not in mapping:
+            inv[v] = v
+    return inv, expr_inv
+
+
+def _paperize(text, inv):
+    for spec_sym, paper_sym in sorted(inv.items(), key=lambda kv: -len(kv[0].name)):
+        if spec_sym.name != paper_sym.name:
+            text = re.sub(rf"\b{re.escape(spec_sym.name)}\b", paper_sym.name, text)
+    return text
+
+
+def _change_line(c):
+    kind = c["kind"]
+    where = f" in the {c['where']}" if c.get("where") else ""
+    if kind in ("denominator", "numerator"):
+        return f"{kind} differs: printed {c['printed']}, derived {c['corrected']}"
+    if kind == "extra_term":
+        return f"extra term{where}: {c['printed']}"
+    if kind in ("missing_terms", "rewrite", "extra_term?", "global_sign", "global_factor"):
+        return c["detail"]
+    return f"{c['detail']}{where}: printed {c['printed']}, should be {c['corrected']}"
+
+
+# ------------------------------------------------------------------------- API
+def load_published(path):
+    path = Path(path)
+    if not path.exists():
+        raise AuditError(f"{path}: no such published-equations file")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise AuditError(f"{path.name}: not valid TOML ({exc})") from None
+
+
+def audit_model(model, published_path=None, _ctx=None) -> dict:
+    """Audit the published equations of ``model`` (default: modelgen/published/<model>.toml)."""
+    if model not in model_names():
+        raise AuditError(f"unknown model '{model}' (available: {', '.join(model_names())})")
+    path = Path(published_path) if published_path else PUBLISHED_DIR / f"{model}.toml"
+    doc = load_published(path)
+    declared = doc.get("model", {}).get("name")
+    if declared and declared != model:
+        raise AuditError(f"{path.name}: transcribes model '{declared}', not '{model}'")
+    ctx = _ctx or ModelContext(model)
+    aud = Auditor(ctx, doc, path)
+    items = []
+    for i, raw in enumerate(doc.get("items", [])):
+        it = Item(raw, aud.defaults, f"{path.name}: items[{i}]")
+        items.append(aud.run_item(it))
+    counts = {k: sum(1 for x in items if x["status"] == k) for k in ("equal", "differs", "not_comparable")}
+    paper = doc.get("paper", {})
+    return {"model": model, "published": path.name, "paper": paper.get("title", ""),
+            "counts": counts, "items": items}
+
+
+def _md_escape(s):
+    return str(s).replace("|", "\\|").replace("\n", " ")
+
+
+def format_report(result) -> str:
+    """Markdown report of one audit (for `climb audit MODEL --out REPORT.md`)."""
+    lines = [f"# Audit of `{result['model']}` against {result.get('published', '')}", ""]
+    if result.get("paper"):
+        lines += [f"Paper: {result['paper']}", ""]
+    c = result["counts"]
+    lines += [f"{len(result['items'])} items: {c['equal']} equal, {c['differs']} differ, "
+              f"{c['not_comparable']} not comparable.", "",
+              "| ref | part | quantity | status | detail |", "|---|---|---|---|---|"]
+    for it in result["items"]:
+        lines.append(f"| {_md_escape(it['ref'])} | {_md_escape(it.get('part', ''))} | "
+                     f"`{_md_escape(it.get('quantity', ''))}` | {it['status']} | {_md_escape(it['detail'])} |")
+    diffs = [it for it in result["items"] if it["status"] == "differs"]
+    if diffs:
+        lines += ["", "## Differences", ""]
+        for it in diffs:
+            name = it["ref"] + (f" ({it['part']})" if it.get("part") else "")
+            lines += [f"### {name}", ""]
+            if it.get("printed"):
+                lines.append(f"- printed: `{it['printed']}`")
+            if it.get("formula"):
+                lines.append(f"- printed formula: `{it['formula']}`")
+            lines.append(f"- what differs: {it['detail']}")
+            if it.get("corrected"):
+                lines.append(f"- corrected: `{it['corrected']}`")
+            ce = it.get("counterexample")
+            if ce:
+                pt = ", ".join(f"{k}={v}" for k, v in ce["point"].items())
+                lines.append(f"- counterexample: at {pt}: printed {ce['printed']}, derived {ce['derived']}")
+            if it.get("note"):
+                lines.append(f"- note: {it['note']}")
+            lines.append("")
+    nc = [it for it in result["items"] if it["status"] == "not_comparable"]
+    if nc:
+        lines += ["", "## Not comparable", ""]
+        for it in nc:
+            lines.append(f"- {it['ref']}{' (' + it['part'] + ')' if it.get('part') else ''}: {it['detail']}")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def write_errata(path=None, models=MODELS) -> str:
+    """Generate docs/errata.md from the audits of the four models; returns the text."""
+    path = Path(path) if path else ERRATA_PATH
+    out = ["# Errata: printed equations of *Minimalistic Dynamic Climbing*", "",
+           "Generated by `modelgen.audit.write_errata()` from the audits of the transcriptions in",
+           "`modelgen/published/*.toml` (format: docs/audit-format.md). Every item below was found",
+           "to differ from the derived model; the corrected form is the derived one, written in the",
+           "thesis's symbols. Do not edit by hand: rerun `write_errata()`.", ""]
+    for m in models:
+        res = audit_model(m)
+        c = res["counts"]
+        diffs = [it for it in res["items"] if it["status"] == "differs"]
+        out += [f"## {m} ({res['published']})", "",
+                f"{len(res['items'])} printed items audited: {c['equal']} correct as printed, "
+                f"{c['differs']} wrong, {c['not_comparable']} not comparable.", ""]
+        if not diffs:
+            out += ["No printed errors found.", ""]
+            continue
+        for it in diffs:
+            name = f"Eq {it['ref']}" if not it["ref"].startswith("Table") else it["ref"]
+            if it.get("part"):
+                name += f" ({it['part']})"
+            out.append(f"- **{name}** — {it['detail']}.")
+            if it.get("printed") and not it.get("formula"):
+                out.append(f"  - printed: `{it['printed']}`")
+            if it.get("corrected"):
+                out.append(f"  - corrected: `{it['corrected']}`")
+            if it.get("note"):
+                out.append(f"  - note: {it['note']}")
+        out.append("")
+        eq = [it for it in res["items"] if it["status"] == "equal"]
+        if eq:
+            out += ["Correct as printed: " + ", ".join(
+                it["ref"] + (f" ({it['part']})" if it.get("part") else "") for it in eq) + ".", ""]
+    text = "\n".join(out).rstrip() + "\n"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text, encoding="utf-8")
+    return text
