@@ -63,7 +63,7 @@ _FUNCS = {
     "sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "sec": sp.sec, "csc": sp.csc, "cot": sp.cot,
     "asin": sp.asin, "acos": sp.acos, "atan": sp.atan, "atan2": sp.atan2, "sqrt": sp.sqrt,
     "exp": sp.exp, "log": sp.log, "Abs": sp.Abs, "pi": sp.pi, "Matrix": sp.Matrix,
-    "cross": _cross, "Rational": sp.Rational,
+    "cross": _cross, "Rational": sp.Rational, "Eq": sp.Eq,
 }
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -948,12 +948,25 @@ class Auditor:
 
     def mapping_for(self, item):
         raw = dict(self.symbols)
+        raw.update(self.convention_raw(item))
+        raw.update(item.raw.get("symbols", {}))
+        return raw
+
+    def convention_raw(self, item):
+        raw = {}
         for cname in item.raw.get("conventions", []):
             if cname not in self.conventions:
                 raise AuditError(f"{item.where}: unknown convention '{cname}'")
             raw.update(self.conventions[cname].get("subs", {}))
-        raw.update(item.raw.get("symbols", {}))
         return raw
+
+    def derived(self, item):
+        """The model quantity, with the item's convention substitutions applied."""
+        D = self.ctx.resolve(item.quantity, item.phase)
+        conv = _build_subs(self.convention_raw(item), item.where)
+        if conv and isinstance(D, (sp.Basic, sp.MatrixBase)):
+            D = D.xreplace(conv) if isinstance(D, sp.Basic) else D.applyfunc(lambda e: e.xreplace(conv))
+        return D
 
     def printed_expr(self, item, text):
         """(printed expr in spec symbols with scalar binds kept as symbols, mapping, binds)."""
@@ -1001,7 +1014,7 @@ class Auditor:
     # -- symbolic items
     def run_symbolic(self, item):
         P, mapping, binds = self.printed_expr(item, item.printed)
-        D = self.ctx.resolve(item.quantity, item.phase)
+        D = self.derived(item)
         if callable(D) and not isinstance(D, sp.Basic):
             return self.compare_numeric_fn(item, P.xreplace(binds), D)
         if isinstance(D, sp.MatrixBase) or isinstance(P, sp.MatrixBase):
@@ -1091,7 +1104,8 @@ class Auditor:
         adm = _dtar_admissible if self.ctx.name == "dtar" else None
         pts = sample_points(syms, self.ctx, rng, admissible=adm)
         vP = evaluate(P, pts)
-        vD = evaluate(fn, pts)
+        keep = {s.name for s in syms} | {"w", "h", "d_wall", "mu", "m", "e", "M", "l_e", "omega", "g"}
+        vD = evaluate(fn, {k: v for k, v in pts.items() if k in keep})
         ok = close(vP, vD)
         out = {"printed": sstr(P)}
         if np.all(ok):
@@ -1103,6 +1117,8 @@ class Auditor:
         notes = []
         if not np.isfinite(vP[k]) or abs(complex(vP[k]).imag) > 0:
             notes.append("the printed expression is not real there")
+        elif np.all(np.real(vP) < 0) and np.all(np.real(vD) > 0):
+            notes.append("the printed value is negative where the derived one is positive")
         r = vP / vD
         if np.all(np.isfinite(r)) and np.allclose(r, r[0], rtol=1e-6):
             notes.append(f"printed = {fmt_num(r[0])} * derived (constant ratio)")
@@ -1217,7 +1233,7 @@ class Auditor:
                 derived_expr = sp.sympify(D)
         mapping = _build_subs(mapping_raw, where)
         inv = {v: k for k, v in mapping.items() if isinstance(v, sp.Symbol)}
-        if formula is not None and derived_expr is not None:
+        if formula is not None and derived_expr is not None and derived_expr.free_symbols:
             fm = formula.xreplace(mapping)
             if not is_zero_symbolic(sp.cancel(fm - derived_expr)) and not _num_equal(fm, derived_expr, self.ctx, item.key):
                 problems.append(f"the printed formula {t['formula']} is not the model's "
@@ -1263,7 +1279,7 @@ class Auditor:
             if derived_expr is not None:
                 base_exprs.append((f"model {item.quantity}", derived_expr.xreplace(inv)))
             for label, f in base_exprs:
-                for vname, vexpr in _variants(f, inputs):
+                for vname, vexpr in _variants(f, {k: v for k, v in inputs.items() if abs(abs(v) - 1) > 1e-12 and v != 0}):
                     if vexpr.free_symbols - set(env):
                         continue
                     try:
