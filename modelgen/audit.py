@@ -1056,13 +1056,13 @@ class Auditor:
                 P = sol[0][var]
         elif isinstance(P, sp.Equality):
             P = P.lhs - P.rhs
-        out = {"printed": sstr(P)}
         inv, expr_inv = _inverse_mapping(mapping, item_symbols)
 
         def to_paper(e):
             e = sp.sympify(e)
             e = e.subs(expr_inv) if expr_inv else e
             return e.xreplace(inv)
+        out = {"printed": sstr(to_paper(P))}
         Pv = sp.sympify(P).xreplace(binds)
         diff = Pv - sp.sympify(D)
         rng = np.random.RandomState(_seed(item.key + suffix))
@@ -1133,6 +1133,12 @@ class Auditor:
 
     # -- numeric structural items (matrix formulas such as Eq 2.6)
     def run_numeric(self, item):
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PendingDeprecationWarning)
+            return self._run_numeric(item)
+
+    def _run_numeric(self, item):
         binds = {k: self.ctx.resolve(q, item.raw.get("bind_phase", item.phase))
                  for k, q in sorted(item.raw.get("bind", {}).items())}
         D = self.ctx.resolve(item.quantity, item.phase)
