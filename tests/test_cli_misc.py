@@ -97,3 +97,18 @@ def test_dtar_cli_unknown_parameter():
     rc, out, err = climb("dtar", "--set", "nosuch=1")
     assert rc == 2 and "unknown parameter 'nosuch'" in err and "d_wall" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_main_job(tmp_path):
+    """The README's main job: derives, prints the DSAC summary and the two gaits, draws them.
+    Thesis: both robots have stable period-1 gaits at their defaults (Sec 3.3, Fig 5.6a)."""
+    rc, out, err = climb("run", "--out", str(tmp_path))
+    assert rc == 0, err
+    assert "guard release: lambda_tip_n crossing up in stance" in out
+    rows = [ln for ln in out.splitlines() if ln.startswith(("dsac", "parkourbot"))]
+    assert len(rows) == 2
+    for row in rows:
+        cells = [c.strip() for c in row.split("|")]
+        assert cells[3] == "yes" and float(cells[2]) < 1.0, row
+    assert (tmp_path / "dsac_gait.png").stat().st_size > 50000
+    assert (tmp_path / "parkourbot_gait.png").stat().st_size > 50000
