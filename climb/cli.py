@@ -270,22 +270,13 @@ def cmd_simulate(args):
         s0 = np.array(default_guesses(m, section, p)[0], dtype=float)
     if len(s0) != len(section.state_names):
         raise CliError(f"--guess needs {len(section.state_names)} values ({', '.join(section.state_names)})")
-    sched_controls = controls
+    changes = None
     if args.step is not None:
         if "dy" not in m.param_names:
             raise CliError(f"model {m.name} has no ground step parameter dy")
-        step_p = m.with_params({"dy": args.step}, base=p)
-        n0 = args.step_leap
-        base_sched = controls
-        from planner.poincare import _schedule
-        sched = _schedule(m, p, base_sched)
-        sched_step = _schedule(m, step_p, base_sched)
-        sched_controls = None
-        params = (lambda i: sched_step(i) if i >= n0 else sched(i))
-    res = poincare_map(m, section, s0, p, leaps=args.leaps, controls=sched_controls, record=True,
-                       friction=args.friction, strict_entry=not args.thesis_contact) \
-        if args.step is None else _map_with_schedule(m, section, s0, params, args.leaps, args.friction,
-                                                     not args.thesis_contact)
+        changes = [(args.step_leap, {"dy": args.step})]
+    res = poincare_map(m, section, s0, p, leaps=args.leaps, controls=controls, record=True, friction=args.friction,
+                       strict_entry=not args.thesis_contact, changes=changes)
     tr = res.trajectory
     crossings = [e for e in tr.events if e.guard == section.guard]
     pts = [[float(v) for v in section.from_state(e.x_plus, e.p).full().ravel()] for e in crossings]
@@ -308,16 +299,6 @@ def cmd_simulate(args):
             print(f"  figure: {args.plot}")
     if not tr.ok:
         raise CliError(tr.message or tr.outcome, code=4)
-
-
-def _map_with_schedule(m, section, s0, params, leaps, friction, strict_entry=True):
-    import numpy as np
-    from planner.hybrid import Simulator
-    from planner.poincare import MapResult
-    x0 = np.array(section.to_state(s0, params(0))).ravel()
-    tr = Simulator(m, strict_entry=strict_entry).simulate(x0, section.phase, params, stop_guard=section.guard,
-                                                          stops=leaps, record=True, friction=friction)
-    return MapResult(None, tr, tr.ok, tr.outcome, tr.message)
 
 
 def _dtar_params(args):

@@ -70,13 +70,27 @@ class Section:
         return d
 
 
-def _schedule(model, p, controls):
-    """Per-leap parameter vectors: controls is a list of {name: value} applied cyclically."""
+def _schedule(model, p, controls=None, changes=None):
+    """Per-leap parameter vectors.
+
+    controls: list of {name: value} applied cyclically (alternating legs); changes: list of
+    (leap, {name: value}) applied from that leap on (a terrain step), on top of the controls.
+    """
     p = np.asarray(p, dtype=float)
-    if not controls:
-        return lambda i: p
-    vecs = [model.with_params(c, base=p) for c in controls]
-    return lambda i: vecs[i % len(vecs)]
+    controls = controls or [{}]
+    changes = sorted(changes or [], key=lambda c: c[0])
+    cache = {}
+
+    def at(i):
+        active = tuple(k for k, (leap, _s) in enumerate(changes) if i >= leap)
+        key = (i % len(controls), active)
+        if key not in cache:
+            settings = dict(controls[key[0]])
+            for k in active:
+                settings.update(changes[k][1])
+            cache[key] = model.with_params(settings, base=p) if settings else p
+        return cache[key]
+    return at
 
 
 @dataclass
@@ -89,10 +103,11 @@ class MapResult:
 
 
 def poincare_map(model, section: Section, s, p, leaps=1, controls=None, sim=None, record=False, friction=None,
-                 strict_entry=True):
-    """Iterate the section map `leaps` times from section point s."""
+                 strict_entry=True, changes=None):
+    """Iterate the section map `leaps` times from section point s (see _schedule for
+    per-leap controls and parameter changes)."""
     sim = sim or Simulator(model, strict_entry=strict_entry)
-    sched = _schedule(model, p, controls)
+    sched = _schedule(model, p, controls, changes)
     # the section point of leap 0 belongs to the last control of the cycle
     p_start = sched(-1) if controls else sched(0)
     x0 = np.array(section.to_state(s, p_start)).ravel()
