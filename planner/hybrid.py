@@ -73,32 +73,28 @@ class Simulator:
 
     def _refine(self, flow, guard_idx, xc, p, a, b, ga, gb):
         """Duration in (a, b] from xc where guard guard_idx crosses zero."""
-        gname = flow.guards[guard_idx]
-        gfun = self.model.f(f"guard_{gname}")
-        gjac = self.model.f(f"guard_{gname}_jac")
-        nx = flow.nx
+        event = flow.event_functions[guard_idx]
         # secant start, then Newton with bisection safeguard
         d = b if gb == ga else a + (b - a) * (-ga) / (gb - ga)
         d = min(max(d, a), b)
         lo, hi, glo = a, b, ga
         x = None
+        tol = 1e-15 * max(1.0, abs(b))
         for _ in range(60):
-            x = flow.flow(xc, p, d) if d > 0 else np.array(xc, dtype=float)
-            g = float(gfun(x[:nx], p))
+            xe, g, dg = event(xc, p, d)
+            x, g, dg = np.array(xe).ravel(), float(g), float(dg)
             if g == 0.0:
                 break
             if np.sign(g) == np.sign(glo):
                 lo, glo = d, g
             else:
                 hi = d
-            dg = float(np.array(gjac(x[:nx], p)).ravel() @ np.array(flow.rhs(x[:nx], p)).ravel())
-            step = -g / dg if dg != 0.0 else np.inf
-            dn = d + step
+            dn = d - g / dg if dg != 0.0 else np.inf
             if not (lo < dn < hi) or not np.isfinite(dn):
                 dn = 0.5 * (lo + hi)
-            if abs(dn - d) <= 1e-15 * max(1.0, abs(b)) or hi - lo <= 1e-15 * max(1.0, abs(b)):
+            if abs(dn - d) <= tol or hi - lo <= tol:
                 d = dn
-                x = flow.flow(xc, p, d)
+                x = np.array(event(xc, p, d)[0]).ravel()
                 break
             d = dn
         return d, x

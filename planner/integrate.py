@@ -81,6 +81,11 @@ class PhaseFlow:
                                      [xend, ca.jacobian(xend, xa), faug(xend, p)])
         self.rhs = rhs
         self.faug = ca.Function(f"{phase}_faug", [xa, p], [faug(xa, p)])
+        # n full chunks with the sensitivity product in one call (mapaccum), built per n on demand
+        Phi = ca.SX.sym("Phi", nxa, nxa)
+        self._jac_step = ca.Function(f"{phase}_jac_step", [xa, Phi, p, D],
+                                     [xend, ca.mtimes(ca.jacobian(xend, xa), Phi)])
+        self._jac_chunks: dict = {}
         if method == "cvodes":
             T = ca.SX.sym("T")
             dae = {"x": xa, "p": ca.vertcat(p, T), "ode": T * faug(xa, p)}
@@ -92,6 +97,13 @@ class PhaseFlow:
         gv = [model.f(f"guard_{g}")(gx, p) for g in self.guards]
         self.guard_values = ca.Function(f"{phase}_guards", [gx, p], [ca.vertcat(*gv)]) if gv else None
         self.guard_map = self.guard_values.map(K) if gv else None
+        # one call per Newton step of the event search: x(D), g(x(D)) and dg/dD = grad g . f
+        self.event_functions = []
+        for i, g in enumerate(self.guards):
+            xg = xend[:self.nx]
+            gval = model.f(f"guard_{g}")(xg, p)
+            dgdD = ca.mtimes(model.f(f"guard_{g}_jac")(xg, p), rhs(xg, p))
+            self.event_functions.append(ca.Function(f"{phase}_event_{g}", [xa, p, D], [xend, gval, dgdD]))
 
     def time_step(self, p):
         f = self.model.functions.get(f"{self.phase}_time_scale")
@@ -127,9 +139,15 @@ class PhaseFlow:
         Phi = np.eye(self.nxa)
         n = int(np.floor(D / Dc))
         fend = np.array(self.faug(x, p)).ravel()
-        for _ in range(n):
-            xe, J, fe = self.chunk_jac(x, p, Dc)
-            x, Phi, fend = np.array(xe).ravel(), np.array(J) @ Phi, np.array(fe).ravel()
+        if n > 0:
+            acc = self._jac_chunks.get(n)
+            if acc is None:
+                acc = self._jac_chunks[n] = self._jac_step.mapaccum(f"{self.phase}_jac_{n}", n, 2)
+            P = np.asarray(p, dtype=float).reshape(-1, 1)
+            xs, Phis = acc(x, Phi, np.repeat(P, n, axis=1), np.full((1, n), Dc))
+            x = np.array(xs[:, -1]).ravel()
+            Phi = np.array(Phis[:, -self.nxa:])
+            fend = np.array(self.faug(x, p)).ravel()
         rest = D - n * Dc
         if rest > 0:
             xe, J, fe = self.chunk_jac(x, p, rest)
