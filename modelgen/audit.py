@@ -1154,29 +1154,33 @@ class Auditor:
         ns = {"inv": lambda a: np.linalg.inv(a), "sin": np.sin, "cos": np.cos, "sqrt": np.sqrt,
               "transpose": lambda a: a.T}
 
-        def mat_at(v, i):
-            env = {S(k): float(a[i]) for k, a in pts.items()}
-            if isinstance(v, sp.MatrixBase):
-                return np.matrix(np.array(v.xreplace(env).evalf(), dtype=float))
-            return float(sp.sympify(v).xreplace(env))
+        names = sorted(pts)
+        args = [S(k) for k in names]
+        # compiled once: evaluating sympy matrices point by point is what made this slow
+        compiled = {k: sp.lambdify(args, v, "numpy") for k, v in binds.items()}
+        compiled_d = sp.lambdify(args, Dm, "numpy")
+
+        def mat_at(f, is_matrix, i):
+            val = f(*[float(pts[k][i]) for k in names])
+            return np.matrix(np.array(val, dtype=float)) if is_matrix else float(np.asarray(val, dtype=float))
         fails = []
         vp_all, vd_all = [], []
-        for i in range(min(n, 12)):
+        for i in range(n):
             loc = dict(ns)
             for k, v in binds.items():
-                loc[k] = mat_at(v, i)
+                loc[k] = mat_at(compiled[k], isinstance(v, sp.MatrixBase), i)
             try:
                 vp = np.asarray(eval(item.printed, {"__builtins__": {}}, loc), dtype=float).ravel()  # noqa: S307
             except Exception as exc:  # noqa: BLE001
                 return {"status": "not_comparable", "detail": f"cannot evaluate the printed formula: {exc}"}
-            vd = np.asarray(mat_at(Dm, i), dtype=float).ravel()
+            vd = np.asarray(mat_at(compiled_d, True, i), dtype=float).ravel()
             vp_all.append(vp)
             vd_all.append(vd)
             if vp.shape != vd.shape or not np.all(close(vp, vd)):
                 fails.append(i)
         if not fails:
             return {"status": "equal", "method": "numeric", "printed": item.printed,
-                    "detail": f"equal to {item.quantity} at {min(n, 12)} random states "
+                    "detail": f"equal to {item.quantity} at {n} random states "
                               f"(formula evaluated with the model's {', '.join(sorted(binds))})"}
         i = fails[0]
         ce = {"point": {s: float(f"{pts[s][i]:.6g}") for s in sorted(pts)},
