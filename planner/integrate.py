@@ -159,7 +159,8 @@ _FLOWS: dict = {}
 
 
 def phase_flow(model: Model, phase: str, method: str = "rk") -> PhaseFlow:
-    key = (model.name, phase, method)
+    # keyed by the loaded functions, not the name: a user's model may share a built-in's name
+    key = (id(model.functions), phase, method)
     fl = _FLOWS.get(key)
     if fl is None:
         fl = _FLOWS[key] = PhaseFlow(model, phase, method)
