@@ -1,6 +1,7 @@
 """Reproduce the thesis's stability claims (docs/reproduction.md); prints one line per claim.
 
-Run: .venv/bin/python benchmarks/reproduce.py [--full]   (a few minutes; not part of the tests)
+Run: .venv/bin/python benchmarks/reproduce.py            (a few minutes; not part of the tests)
+     .venv/bin/python benchmarks/reproduce.py --figures  (docs/figures/dsac_multiplier_locus.png)
 """
 import math
 import warnings
@@ -99,7 +100,7 @@ def dsac_omega_sweep(I1=1e-3, omegas=(8, 10, 12, 15, 18, 20, 22, 24, 25, 26, 27,
                     print(f"dsac I1={I1:g} omega={om:5.1f}: period 1: {str(exc)[:90]}")
 
 
-if __name__ == "__main__":
+if __name__ == "__main__" and "--figures" not in __import__("sys").argv:
     parkourbot({}, 1, label="Fig 5.6a psi0=30deg zeta0=0.93 (physical dampers)")
     parkourbot({"c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}, 1, label="Fig 5.6a with Table 5.1's printed damping values")
     for sets, lab in (({}, "physical dampers"), ({"c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}, "printed damping")):
@@ -113,3 +114,41 @@ if __name__ == "__main__":
         print(f"slip dy = {dy:+.2f} m at 69.1429 deg:", slip_step(69.1429, 69.1429, dy=dy))
         print(f"slip switch to 67.4286 deg, then dy = {dy:+.2f} m:", slip_step(69.1429, 67.4286, dy=dy))
     dsac_omega_sweep()
+
+
+def dsac_locus_figure(path="docs/figures/dsac_multiplier_locus.png", I1=1e-3):
+    """Fig 3.8a's characteristic multiplier locus while varying omega, by continuation."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from planner.continuation import continue_orbit
+    m = load_model("dsac")
+    p = m.with_params({"I1": I1, "omega": 8.0})
+    branch = continue_orbit(m, "release", p, "omega", 8.0, stop=27.0, steps=38)
+    om = np.array([v for v, _o in branch])
+    mus = [o.multipliers for _v, o in branch]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4.2), constrained_layout=True,
+                                   gridspec_kw={"width_ratios": [1.1, 1]})
+    t = np.linspace(0, 2 * np.pi, 200)
+    ax1.plot(np.cos(t), np.sin(t), "k", lw=0.6)
+    sc = None
+    for v, mu in zip(om, mus):
+        mu = mu[np.abs(mu) > 1e-6]
+        sc = ax1.scatter(mu.real, mu.imag, c=[v] * len(mu), cmap="viridis", vmin=om[0], vmax=om[-1], s=12)
+    fig.colorbar(sc, ax=ax1, label="omega [rad/s]")
+    ax1.set_aspect("equal")
+    ax1.set_xlabel("Re mu")
+    ax1.set_ylabel("Im mu")
+    ax1.set_title(f"DSAC period-1 multipliers (I1 = {I1:g} kg m$^2$)", fontsize=10)
+    ax2.plot(om, [np.max(np.abs(mu)) for mu in mus], "o-", ms=3)
+    ax2.axhline(1.0, color="k", lw=0.6)
+    ax2.set_xlabel("omega [rad/s]")
+    ax2.set_ylabel("max |mu|")
+    ax2.set_title("period doubling where a real multiplier reaches -1", fontsize=10)
+    fig.savefig(path, dpi=200)
+    plt.close(fig)
+    print(f"figure: {path}")
+
+
+if __name__ == "__main__" and "--figures" in __import__("sys").argv:
+    dsac_locus_figure()
