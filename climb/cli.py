@@ -284,7 +284,10 @@ def cmd_simulate(args):
            "start": [float(v) for v in s0], "leaps_requested": args.leaps, "leaps_completed": len(crossings),
            "outcome": tr.outcome, "message": tr.message,
            "events": [{"t": float(e.t), "guard": e.guard, "phase": e.phase, "next": e.next_phase} for e in tr.events],
-           "section_points": pts, "t_end": float(tr.t_end)}
+           "section_points": pts, "t_end": float(tr.t_end),
+           "trajectory": [{"phase": seg.phase, "state_names": m.phase_state(seg.phase),
+                           "t": [float(v) for v in seg.t], "x": [[float(v) for v in row] for row in seg.x]}
+                          for seg in tr.segments]}
     if args.plot:
         plot_trajectory(m, tr, args.plot, section=section.guard)
         out["plot"] = args.plot
