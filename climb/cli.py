@@ -395,6 +395,26 @@ def cmd_bench(args):
         print(f"fixed point with exact multipliers (warm): {res['fixed_point_ms']:.1f} ms")
 
 
+def _positive_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
+    return v
+
+
+def _nonnegative_float(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+    if not v >= 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return v
+
+
 def _orbit_arguments(s):
     """Arguments shared by the commands that run a model from a section point."""
     s.add_argument("model")
@@ -407,8 +427,16 @@ def _orbit_arguments(s):
     s.add_argument("--json", action="store_true")
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors are one line too (argparse would print the whole usage first)."""
+
+    def error(self, message):
+        sys.stderr.write(f"climb: error: {self.prog.split()[-1]}: {message} (see {self.prog} --help)\n")
+        sys.exit(2)
+
+
 def build_parser():
-    ap = argparse.ArgumentParser(prog="climb", description="Dynamics toolchain for dynamic climbing robots.")
+    ap = _Parser(prog="climb", description="Dynamics toolchain for dynamic climbing robots.")
     ap.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = ap.add_subparsers(dest="command", required=True)
 
@@ -436,15 +464,15 @@ def build_parser():
 
     s = sub.add_parser("fixed-point", help="periodic orbit of a Poincare map by shooting, with exact multipliers")
     _orbit_arguments(s)
-    s.add_argument("--period", type=int, default=1)
+    s.add_argument("--period", type=_positive_int, default=1)
     s.set_defaults(func=cmd_fixed_point)
 
     s = sub.add_parser("simulate", help="event-located hybrid simulation over N leaps")
     _orbit_arguments(s)
-    s.add_argument("--leaps", type=int, default=10)
-    s.add_argument("--friction", type=float, help="friction coefficient: leaving the cone ends the run")
+    s.add_argument("--leaps", type=_positive_int, default=10)
+    s.add_argument("--friction", type=_nonnegative_float, help="friction coefficient: leaving the cone ends the run")
     s.add_argument("--step", type=float, help="ground step dy [m] (models with dy)")
-    s.add_argument("--step-leap", type=int, default=1, help="leap from which --step applies")
+    s.add_argument("--step-leap", type=_positive_int, default=1, help="leap from which --step applies")
 
     s.add_argument("--plot", metavar="FILE.png")
     s.set_defaults(func=cmd_simulate)
@@ -464,7 +492,7 @@ def build_parser():
     s.set_defaults(func=cmd_audit)
 
     s = sub.add_parser("bench", help="benchmarks against a plain scipy implementation, same run")
-    s.add_argument("--repeats", type=int, default=20)
+    s.add_argument("--repeats", type=_positive_int, default=20)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_bench)
     return ap

@@ -112,3 +112,17 @@ def test_main_job(tmp_path):
         assert cells[3] == "yes" and float(cells[2]) < 1.0, row
     assert (tmp_path / "dsac_gait.png").stat().st_size > 50000
     assert (tmp_path / "parkourbot_gait.png").stat().st_size > 50000
+
+
+@pytest.mark.parametrize("args, want", [
+    (["simulate", "dsac", "--leaps", "0"], "--leaps: must be at least 1"),
+    (["fixed-point", "dsac", "--period", "0"], "--period: must be at least 1"),
+    (["simulate", "dsac", "--friction", "-1"], "--friction: must be a finite number >= 0"),
+    (["fixed-point"], "required: model"),
+    (["nosuch"], "invalid choice"),
+])
+def test_usage_errors_are_one_line(args, want):
+    rc, out, err = climb(*args)
+    assert rc == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("climb: error:") and want in lines[0], err
