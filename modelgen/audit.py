@@ -34,7 +34,7 @@ import numpy as np
 import sympy as sp
 from sympy.simplify.fu import TR10, TR10i
 
-from .mechanics import derive, trig_simplify
+from .mechanics import derive
 from .spec import load_spec, spec_path, model_names
 from . import nondim as ND
 from . import units as U
@@ -181,7 +181,6 @@ class ModelContext:
         rs = self.resets[reset]
         ph = self.phases[rs.source]
         ndp = self.ndphase(ph.name)
-        sc = self.nd.scales
         out = []
         for i, q in enumerate(ph.q):
             e = rs.impact_qd[i]
@@ -860,8 +859,7 @@ def _dedupe(cands, mask):
         d = c[4][mask]
         if not np.all(np.isfinite(d)) or np.all(abs(d) < 1e-13):
             continue
-        key = np.round(np.concatenate([d.real, d.imag]), 9).tobytes() if False else \
-            tuple(float(f"{x:.9g}") for x in np.concatenate([d.real, d.imag]))
+        key = tuple(float(f"{x:.9g}") for x in np.concatenate([d.real, d.imag]))
         rank = (_ORDER[c[1]], c[0], k)
         if key not in best or rank < best[key][0]:
             best[key] = (rank, c)
@@ -1143,11 +1141,9 @@ class Auditor:
                  for k, q in sorted(item.raw.get("bind", {}).items())}
         D = self.ctx.resolve(item.quantity, item.phase)
         Dm = sp.Matrix(D) if isinstance(D, sp.MatrixBase) else sp.Matrix([D])
-        ph = self.ctx._phase(item.phase)
         syms = set(Dm.free_symbols)
         for v in binds.values():
             syms |= set(sp.Matrix(v).free_symbols) if isinstance(v, sp.MatrixBase) else set(sp.sympify(v).free_symbols)
-        syms = {s.xreplace(ph.prescribed_subs) if False else s for s in syms}
         rng = np.random.RandomState(_seed(item.key))
         pts = sample_points(syms, self.ctx, rng)
         n = N_POINTS

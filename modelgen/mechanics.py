@@ -170,7 +170,6 @@ def derive_phase(spec: Spec, phname: str) -> PhaseModel:
         motion_subs[S(name + "_ddot")] = e2
     # the equations keep phi, phi_dot, phi_ddot as symbols (as App B prints them);
     # emitters substitute the prescribed motion
-    psubs = {}
     pacc = sp.Matrix([S(nm + "_ddot") for nm in presc]) if presc else sp.zeros(0, 1)
 
     def simp(e):
@@ -178,7 +177,7 @@ def derive_phase(spec: Spec, phname: str) -> PhaseModel:
 
     M = Ma[:n, :n]
     h = (Ma[:n, n:] * pacc + ha[:n, :]).applyfunc(simp) if presc else ha[:n, :].applyfunc(simp)
-    Q = Qa[:n, :].applyfunc(lambda e: sp.expand(e.xreplace(psubs)))
+    Q = Qa[:n, :].applyfunc(sp.expand)
 
     contacts = []
     lam_syms = {}
@@ -222,11 +221,9 @@ def derive_phase(spec: Spec, phname: str) -> PhaseModel:
         state.append(spec.clock["name"])
     return PhaseModel(
         name=phname, q=q, qd=qd, qdd=qdd, anchors=anchors, clock=clock, clock_rate=crate, state=state,
-        base={k: v.xreplace(psubs) for k, v in base.items()},
-        base_dot={k: v.xreplace(psubs) for k, v in base_dot.items()},
+        base=base, base_dot=base_dot,
         M=M, h=h, Q=Q, contacts=contacts, torque=torque,
-        T=T.xreplace(psubs), V=V.xreplace(psubs),
-        bodies=[{k: (v.xreplace(psubs) if hasattr(v, "xreplace") else v) for k, v in b.items()} for b in bodies],
+        T=T, V=V, bodies=bodies,
         lagrangian_full=T - V, prescribed_subs=motion_subs)
 
 

@@ -35,7 +35,7 @@ from typing import Dict, Iterable, List, Optional
 
 import numpy as np
 
-from .dtar import MEASURED_V_SEC_4_4_1, PARAMETERS, resolve_params, theta_m
+from .dtar import MEASURED_V_SEC_4_4_1, resolve_params, theta_m
 
 __all__ = ["PLACEMENTS", "COMPARISON_POINTS", "placement_z", "simulate",
            "simulate_placements", "compare_with_conditions",
