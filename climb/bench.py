@@ -17,8 +17,8 @@ def _scipy_dsac(p_vec):
     import sympy as sp
     from scipy.integrate import solve_ivp
 
-    from modelgen.mechanics import derive
-    from modelgen.spec import load_spec, spec_path
+    from climb.modelgen.mechanics import derive
+    from climb.modelgen.spec import load_spec, spec_path
 
     spec = load_spec(spec_path("dsac"))
     phases, resets = derive(spec)
@@ -75,8 +75,8 @@ def _scipy_dsac(p_vec):
 
 
 def run_bench(repeats=20):
-    from planner.model import load_model
-    from planner.poincare import Section, find_fixed_point, poincare_map
+    from climb.planner.model import load_model
+    from climb.planner.poincare import Section, find_fixed_point, poincare_map
 
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10.0})

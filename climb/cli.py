@@ -34,7 +34,7 @@ def _settings(pairs):
 
 # -- commands ----------------------------------------------------------------------
 def cmd_models(args):
-    from modelgen.spec import load_spec, model_names, spec_path
+    from climb.modelgen.spec import load_spec, model_names, spec_path
     rows = []
     for name in model_names():
         s = load_spec(spec_path(name))
@@ -49,13 +49,13 @@ def cmd_models(args):
 
 
 def cmd_derive(args):
-    from modelgen.emit import write_model
-    from modelgen.spec import model_names
+    from climb.modelgen.emit import write_model
+    from climb.modelgen.spec import model_names
     if args.model and args.model.endswith(".toml"):
         # a user's own spec: validate and derive it into --out (default generated/)
         from pathlib import Path
 
-        from modelgen.emit import GENERATED, write_spec
+        from climb.modelgen.emit import GENERATED, write_spec
         t = time.perf_counter()
         spec_file = Path(args.model)
         out_root = Path(args.out) if args.out else GENERATED
@@ -86,7 +86,7 @@ def cmd_derive(args):
 
 
 def cmd_params(args):
-    from planner.model import load_model
+    from climb.planner.model import load_model
     m = load_model(args.model)
     p = m.with_params(_settings(args.set))
     g = m.groups(p)
@@ -108,7 +108,7 @@ def cmd_params(args):
 
 def _summary(model):
     """Text summary of a model's derived equations (for the main job)."""
-    from planner.model import load_model
+    from climb.planner.model import load_model
     m = load_model(model)
     lines = [f"{m.desc['title']} ({model}): {', '.join(m.desc['phases'])} phases; "
              f"equations in generated/{model}/equations.md"]
@@ -127,11 +127,11 @@ def cmd_run(args):
     """The main job on the built-in defaults: derive, summarise, find the gaits, draw them."""
     import os
 
-    from modelgen.emit import write_model
-    from modelgen.spec import model_names
-    from planner.model import load_model
-    from planner.plots import plot_trajectory
-    from planner.poincare import NoOrbit, find_fixed_point, poincare_map
+    from climb.modelgen.emit import write_model
+    from climb.modelgen.spec import model_names
+    from climb.planner.model import load_model
+    from climb.planner.plots import plot_trajectory
+    from climb.planner.poincare import NoOrbit, find_fixed_point, poincare_map
 
     t = time.perf_counter()
     for name in model_names():
@@ -175,7 +175,7 @@ def cmd_run(args):
 
 
 def orbit_section(m, name):
-    from planner.poincare import Section
+    from climb.planner.poincare import Section
     return Section(m, name)
 
 
@@ -204,7 +204,7 @@ def _guesses(args):
 
 
 def _model_and_params(args):
-    from planner.model import load_model
+    from climb.planner.model import load_model
     m = load_model(args.model)
     settings, controls = _split_controls(m, _settings(args.set))
     p = m.with_params(settings)
@@ -227,7 +227,7 @@ def _default_section(m, name):
 
 
 def cmd_fixed_point(args):
-    from planner.poincare import NoOrbit, find_fixed_point, orbit_to_dict
+    from climb.planner.poincare import NoOrbit, find_fixed_point, orbit_to_dict
     m, p, controls = _model_and_params(args)
     section = _default_section(m, args.section)
     period = args.period
@@ -258,15 +258,15 @@ def cmd_simulate(args):
     if args.model == "dtar":
         return _simulate_dtar(args)
     import numpy as np
-    from planner.poincare import Section, poincare_map
-    from planner.plots import plot_trajectory
+    from climb.planner.poincare import Section, poincare_map
+    from climb.planner.plots import plot_trajectory
     m, p, controls = _model_and_params(args)
     section = Section(m, _default_section(m, args.section))
     guesses = _guesses(args)
     if guesses:
         s0 = np.array(guesses[0], dtype=float)
     else:
-        from planner.poincare import default_guesses
+        from climb.planner.poincare import default_guesses
         s0 = np.array(default_guesses(m, section, p)[0], dtype=float)
     if len(s0) != len(section.state_names):
         raise CliError(f"--guess needs {len(section.state_names)} values ({', '.join(section.state_names)})")
@@ -305,8 +305,8 @@ def cmd_simulate(args):
 
 
 def _dtar_params(args):
-    from planner import dtar
-    from planner.model import parse_value
+    from climb.planner import dtar
+    from climb.planner.model import parse_value
     out = {}
     for k, v in _settings(args.set).items():
         if k not in dtar.PARAMETERS:
@@ -316,7 +316,7 @@ def _dtar_params(args):
 
 
 def cmd_dtar(args):
-    from planner import dtar
+    from climb.planner import dtar
     params = _dtar_params(args)
     if args.map:
         names = [n.strip() for n in args.map.split(",")]
@@ -341,9 +341,9 @@ def cmd_dtar(args):
 
 
 def _simulate_dtar(args):
-    from planner import dtar_sim
+    from climb.planner import dtar_sim
     params = _dtar_params(args)
-    from planner import dtar
+    from climb.planner import dtar
     res = dtar_sim.simulate_placements(params)
     if args.plot:
         dtar_sim.plot_simulation(res, args.plot)
@@ -361,8 +361,8 @@ def _simulate_dtar(args):
 
 
 def cmd_audit(args):
-    from modelgen.audit import audit_model, format_report
-    from modelgen.spec import model_names
+    from climb.modelgen.audit import audit_model, format_report
+    from climb.modelgen.spec import model_names
     if args.model not in model_names():
         raise CliError(f"unknown model '{args.model}' (available: {', '.join(model_names())})")
     res = audit_model(args.model, args.published)

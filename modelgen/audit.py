@@ -338,7 +338,7 @@ class ModelContext:
 
 # --------------------------------------------------------- DTAR analytic functions
 def _dtar_quantity(name):
-    from planner import dtar
+    from climb.planner import dtar
 
     def params(env):
         p = {k: float(env[k]) for k in ("w", "h", "d_wall", "mu", "m", "e", "M", "l_e", "omega", "g")
@@ -389,7 +389,7 @@ def _dtar_quantity(name):
 
 
 def _dtar_admissible(env):
-    from planner import dtar
+    from climb.planner import dtar
     p = {k: float(env[k]) for k in ("w", "h", "d_wall", "mu", "m", "e", "M", "l_e", "omega", "g")}
     try:
         ok, _ = dtar.gait_validity(p)

@@ -33,7 +33,7 @@ def full(request):
 # -- generated models (planner side: no sympy) ----------------------------------------
 @lru_cache(maxsize=None)
 def model(name):
-    from planner.model import load_model
+    from climb.planner.model import load_model
     return load_model(name)
 
 
@@ -60,14 +60,14 @@ def dtar():
 # -- symbolic side (modelgen) ------------------------------------------------------------
 @lru_cache(maxsize=None)
 def spec(name):
-    from modelgen.spec import load_spec, spec_path
+    from climb.modelgen.spec import load_spec, spec_path
     return load_spec(spec_path(name))
 
 
 @lru_cache(maxsize=None)
 def derived(name):
     """(phases, resets) of modelgen.mechanics.derive for a model spec."""
-    from modelgen.mechanics import derive
+    from climb.modelgen.mechanics import derive
     return derive(spec(name))
 
 

@@ -3,7 +3,7 @@ import textwrap
 
 import pytest
 
-from modelgen import audit
+from climb.modelgen import audit
 
 
 @pytest.fixture(scope="module")

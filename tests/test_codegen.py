@@ -36,7 +36,7 @@ def derive_check_cli():
 
 @pytest.fixture(scope="session")
 def rendered(derive_check_cli):
-    from modelgen.emit import render_model
+    from climb.modelgen.emit import render_model
     return {name: render_model(spec(name)) for name in MODELS}
 
 
@@ -70,7 +70,7 @@ def test_second_render_in_one_process_is_identical_and_write_model_check_is_clea
     """write_model(check=True) derives each model again in this process (timing-free: it only
     has to finish) and compares with generated/; the first render equals generated/ too
     (test above), so the two renders are byte-identical."""
-    from modelgen.emit import render_model, write_model
+    from climb.modelgen.emit import render_model, write_model
     for name in MODELS:
         assert write_model(name, check=True) == [], name
     again = render_model(spec("dtar"))  # and directly, for the cheapest model
@@ -78,7 +78,7 @@ def test_second_render_in_one_process_is_identical_and_write_model_check_is_clea
 
 
 def test_write_model_writes_into_a_fresh_tree(tmp_path, rendered):
-    from modelgen.emit import write_model
+    from climb.modelgen.emit import write_model
     stale = write_model("dtar", out_root=tmp_path)
     assert sorted(stale) == sorted(str(tmp_path / "dtar" / f) for f in rendered["dtar"])
     for rel, data in rendered["dtar"].items():
@@ -106,7 +106,7 @@ def test_manifest_hashes_versions_and_no_timestamps(rendered, name):
 
 
 def test_mark_unused_parameters_adds_void_casts_only_for_unused():
-    from modelgen.emit import mark_unused_parameters
+    from climb.modelgen.emit import mark_unused_parameters
     code = "static int f(const double* a, double* b, int mem) {\n  b[0] = a[0];\n  return 0;\n}\n"
     out = mark_unused_parameters(code)
     assert "(void)mem;" in out and "(void)a;" not in out and "(void)b;" not in out

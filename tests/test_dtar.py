@@ -9,8 +9,8 @@ import os
 import numpy as np
 import pytest
 
-from planner import dtar as D
-from planner import dtar_sim as S
+from climb.planner import dtar as D
+from climb.planner import dtar_sim as S
 
 # Table 4.1, straight-tube column, typed in again here (independent of DEFAULTS)
 W, H, DW, MU, m, E, M, LE, OM, G = (0.013, 0.008, 0.0135, 0.5, 0.0005, 0.0013,

@@ -15,8 +15,8 @@ import sympy as sp
 
 from conftest import MODELS, ev, evm, integrate, model, params, rng
 
-from modelgen.spec import load_spec, spec_path
-from modelgen.units import parse_unit
+from climb.modelgen.spec import load_spec, spec_path
+from climb.modelgen.units import parse_unit
 
 
 def printed(value, text):

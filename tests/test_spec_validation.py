@@ -11,7 +11,7 @@ import pytest
 
 from conftest import ROOT
 
-from modelgen.spec import SpecError, load_spec, spec_path, model_names
+from climb.modelgen.spec import SpecError, load_spec, spec_path, model_names
 
 DSAC = (ROOT / "modelgen" / "specs" / "dsac.toml").read_text()
 
