@@ -38,6 +38,7 @@ from .mechanics import derive
 from .spec import load_spec, spec_path, model_names
 from . import nondim as ND
 from . import units as U
+from .safe_expr import FUNCTIONS, ExpressionError, evaluate_numeric, parse_expression
 
 PUBLISHED_DIR = Path(__file__).resolve().parent / "published"
 ERRATA_PATH = Path(__file__).resolve().parent.parent / "docs" / "errata.md"
@@ -59,11 +60,21 @@ def _cross(a, b):
     return a[0] * b[1] - a[1] * b[0]
 
 
+def _matrix(rows):
+    return sp.Matrix(rows)
+
+
+def _rational(p, q):
+    if not (getattr(p, "is_Integer", False) and getattr(q, "is_Integer", False)):
+        raise ExpressionError("Rational() takes two integers")
+    return sp.Rational(p, q)
+
+
+# the functions a published-equations file may call (the safe reader's table: name -> (fn, arities))
 _FUNCS = {
-    "sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "sec": sp.sec, "csc": sp.csc, "cot": sp.cot,
-    "asin": sp.asin, "acos": sp.acos, "atan": sp.atan, "atan2": sp.atan2, "sqrt": sp.sqrt,
-    "exp": sp.exp, "log": sp.log, "Abs": sp.Abs, "pi": sp.pi, "Matrix": sp.Matrix,
-    "cross": _cross, "Rational": sp.Rational, "Eq": sp.Eq,
+    **FUNCTIONS,
+    "sec": (sp.sec, (1,)), "csc": (sp.csc, (1,)), "cot": (sp.cot, (1,)),
+    "Matrix": (_matrix, (1,)), "cross": (_cross, (2,)), "Rational": (_rational, (2,)), "Eq": (sp.Eq, (2,)),
 }
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -78,22 +89,22 @@ def parse(text, where="", extra=None):
     Every identifier that is not a known function is a real Symbol, so paper names
     such as gamma, beta, E or Omega stay symbols.
     """
-    if isinstance(text, (int, float)):
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
         return sp.nsimplify(text) if isinstance(text, int) else sp.Float(text)
     if not isinstance(text, str):
         raise AuditError(f"{where}: expected an expression string, got {text!r}")
-    src = text.strip().replace("^", "**")
-    loc = dict(_FUNCS)
-    loc.update(extra or {})
-    for name in _IDENT.findall(src):
-        if name not in loc:
-            loc[name] = S(name)
     try:
-        if src.startswith("[") and src.endswith("]"):
-            return sp.Matrix([sp.sympify(part, locals=loc) for part in _split_top(src[1:-1])])
-        return sp.sympify(src, locals=loc)
-    except (sp.SympifyError, SyntaxError, TypeError) as exc:
-        raise AuditError(f"{where}: cannot read {text!r} ({exc})") from None
+        # never eval: the safe reader builds the expression from Python's ast
+        e = parse_expression(text, dict(extra or {}), functions=_FUNCS, new_symbol=S, allow_lists=True,
+                             caret_is_power=True)
+    except ExpressionError as exc:
+        raise AuditError(f"{where}: {exc}") from None
+    if isinstance(e, list):
+        try:
+            return sp.Matrix(e)
+        except Exception as exc:  # noqa: BLE001 - ragged or nested lists
+            raise AuditError(f"{where}: cannot read {text!r} as a vector ({type(exc).__name__})") from None
+    return e
 
 
 def _split_top(s):
@@ -1147,8 +1158,9 @@ class Auditor:
         rng = np.random.RandomState(_seed(item.key))
         pts = sample_points(syms, self.ctx, rng)
         n = N_POINTS
-        ns = {"inv": lambda a: np.linalg.inv(a), "sin": np.sin, "cos": np.cos, "sqrt": np.sqrt,
-              "transpose": lambda a: a.T}
+        # numeric functions of the printed matrix formulas (np.matrix: * is the matrix product)
+        ns = {"inv": (lambda a: np.linalg.inv(a), (1,)), "sin": (np.sin, (1,)), "cos": (np.cos, (1,)),
+              "sqrt": (np.sqrt, (1,)), "transpose": (lambda a: a.T, (1,))}
 
         names = sorted(pts)
         args = [S(k) for k in names]
@@ -1162,12 +1174,13 @@ class Auditor:
         fails = []
         vp_all, vd_all = [], []
         for i in range(n):
-            loc = dict(ns)
+            loc = {}
             for k, v in binds.items():
                 loc[k] = mat_at(compiled[k], isinstance(v, sp.MatrixBase), i)
             try:
-                vp = np.asarray(eval(item.printed, {"__builtins__": {}}, loc), dtype=float).ravel()  # noqa: S307
-            except Exception as exc:  # noqa: BLE001
+                # never eval: the safe reader's numeric evaluator
+                vp = np.asarray(evaluate_numeric(item.printed, loc, ns), dtype=float).ravel()
+            except Exception as exc:  # noqa: BLE001 - shape errors, singular matrices
                 return {"status": "not_comparable", "detail": f"cannot evaluate the printed formula: {exc}"}
             vd = np.asarray(mat_at(compiled_d, True, i), dtype=float).ravel()
             vp_all.append(vp)
@@ -1377,8 +1390,7 @@ def _variants(f, inputs):
         for k in names:
             if k != s.name:
                 out.append((f"{s.name} replaced by {k}", f.xreplace({s: S(k)})))
-    for k in ("2", "pi", "2*pi"):
-        c = sp.sympify(k)
+    for k, c in (("2", sp.Integer(2)), ("pi", sp.pi), ("2*pi", 2 * sp.pi)):
         out += [(f"missing factor {k}", f * c), (f"extra factor {k}", f / c)]
     return out
 
@@ -1427,9 +1439,48 @@ def load_published(path):
     if not path.exists():
         raise AuditError(f"{path}: no such published-equations file")
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise AuditError(f"{path.name}: not valid TOML ({exc})") from None
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise AuditError(f"{path.name}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    check_published_expressions(doc, path.name)
+    return doc
+
+
+def _expression_fields(doc):
+    """(key, text) of every expression a published-equations file holds."""
+    def table(v):
+        return v if isinstance(v, dict) else {}
+    for k, v in table(doc.get("symbols")).items():
+        yield f"symbols.{k}", v
+    for cname, c in table(doc.get("conventions")).items():
+        for k, v in table(table(c).get("subs")).items():
+            yield f"conventions.{cname}.subs.{k}", v
+    items = doc.get("items", [])
+    for i, it in enumerate(items if isinstance(items, list) else []):
+        it = table(it)
+        if "printed" in it:
+            yield f"items[{i}].printed", it["printed"]
+        for sub in ("symbols", "define"):
+            for k, v in table(it.get(sub)).items():
+                yield f"items[{i}].{sub}.{k}", v
+        t = table(it.get("table"))
+        if "formula" in t:
+            yield f"items[{i}].table.formula", t["formula"]
+
+
+# functions only the numeric matrix items use (evaluated by Auditor._run_numeric)
+_NUMERIC_ONLY = {"inv": (None, (1,)), "transpose": (None, (1,))}
+
+
+def check_published_expressions(doc, filename):
+    """Refuse the whole file, before anything is audited, if one expression breaks the grammar."""
+    for key, text in _expression_fields(doc):
+        if isinstance(text, (int, float)) and not isinstance(text, bool):
+            continue
+        try:
+            parse_expression(text, functions={**_FUNCS, **_NUMERIC_ONLY}, allow_lists=True, caret_is_power=True, check_only=True)
+        except ExpressionError as exc:
+            raise AuditError(f"{filename}: {key}: {exc}") from None
 
 
 def audit_model(model, published_path=None, _ctx=None) -> dict:

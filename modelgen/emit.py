@@ -58,7 +58,7 @@ def derive_model(spec: Spec):
 
 def _description(spec, phases, nd, builder, section_phase, defaults_groups):
     params = [{"name": p.name, "unit": p.unit, "default": p.default, "description": p.description,
-               "table": p.table} for p in spec.parameters]
+               "table": p.table, "range": dict(p.range)} for p in spec.parameters]
     groups = [{"name": g.name, "expr": str(g.expr), "solves": g.solves, "description": g.description,
                "default": _num(v)} for g, v in zip(spec.groups, defaults_groups)]
     desc = {

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,23 +17,59 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 import sympy as sp
-from sympy.parsing.sympy_parser import parse_expr, standard_transformations
 
 from . import units as U
+from .safe_expr import CONSTANTS, FUNCTIONS, ExpressionError, parse_expression
 
 SPEC_DIR = Path(__file__).parent / "specs"
 
-_FUNCTIONS = {
-    "sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "sqrt": sp.sqrt, "exp": sp.exp,
-    "log": sp.log, "asin": sp.asin, "acos": sp.acos, "atan": sp.atan, "atan2": sp.atan2,
-    "Abs": sp.Abs, "abs": sp.Abs, "pi": sp.pi,
-}
-_GLOBALS = {"Integer": sp.Integer, "Float": sp.Float, "Rational": sp.Rational,
-            "Symbol": sp.Symbol, **_FUNCTIONS}
+# names a spec may not declare: the safe reader's functions and constants
+_FUNCTIONS = {**FUNCTIONS, **CONSTANTS}
 
 
 class SpecError(ValueError):
     """A malformed spec: the message is one line, 'file: key: what is wrong'."""
+
+
+UNBOUNDED = {"text": "(-inf, inf)", "low": None, "high": None, "low_closed": False, "high_closed": False}
+_RANGE_RE = re.compile(r"^\s*([\[(])\s*([^,]+?)\s*,\s*([^,]+?)\s*([\])])\s*$")
+
+
+def parse_range(text):
+    """'[0, inf)', '(0, inf)', '[-pi/2, pi/2]' -> range dict; ValueError (one line) otherwise."""
+    if not isinstance(text, str):
+        raise ValueError(f"expected an interval string such as \"(0, inf)\", got {text!r}")
+    m = _RANGE_RE.match(text)
+    if not m:
+        raise ValueError(f"'{text}' is not an interval: write [low, high], (low, high), [low, high) or (low, high]")
+    bounds = []
+    for part in (m.group(2), m.group(3)):
+        if part.strip() in ("inf", "+inf", "-inf"):
+            bounds.append(None)
+            continue
+        try:
+            v = float(parse_expression(part, {}, functions={}, constants={"pi": sp.pi}))
+        except (ExpressionError, TypeError) as exc:
+            raise ValueError(f"interval bound '{part}' is not a number ({exc})") from None
+        if not math.isfinite(v):
+            raise ValueError(f"interval bound '{part}' is not finite (write inf without a sign for no bound)")
+        bounds.append(v)
+    lo, hi = bounds
+    if m.group(2).strip() in ("inf", "+inf") or m.group(3).strip() == "-inf":
+        raise ValueError(f"'{text}': write the interval as (-inf, high) or (low, inf)")
+    if lo is not None and hi is not None and not lo <= hi:
+        raise ValueError(f"'{text}': the low bound exceeds the high bound")
+    return {"text": text.strip(), "low": lo, "high": hi,
+            "low_closed": m.group(1) == "[" and lo is not None, "high_closed": m.group(4) == "]" and hi is not None}
+
+
+def in_range(value, rng):
+    lo, hi = rng["low"], rng["high"]
+    if lo is not None and (value < lo or (value == lo and not rng["low_closed"])):
+        return False
+    if hi is not None and (value > hi or (value == hi and not rng["high_closed"])):
+        return False
+    return True
 
 
 @dataclass
@@ -43,6 +80,8 @@ class Parameter:
     default: float
     description: str
     table: str = ""
+    # admissible values: {"text", "low", "high", "low_closed", "high_closed"}; None bounds are infinite
+    range: dict = field(default_factory=lambda: dict(UNBOUNDED))
 
 
 @dataclass
@@ -217,10 +256,10 @@ class _Reader:
             value = repr(value)
         text = self.text(key, value)
         try:
-            out = parse_expr(text, local_dict=dict(self.symbols), global_dict=dict(_GLOBALS),
-                             transformations=standard_transformations, evaluate=True)
-        except Exception as exc:  # parse_expr raises many exception types
-            self.fail(key, f"cannot parse expression '{text}' ({type(exc).__name__})")
+            # never eval: the safe reader builds the expression from Python's ast
+            out = parse_expression(text, self.symbols, new_symbol=sp.Symbol)
+        except ExpressionError as exc:
+            self.fail(key, str(exc))
         if not isinstance(out, sp.Expr):
             self.fail(key, f"'{text}' is not an expression")
         names = {s.name for s in out.free_symbols}
@@ -290,8 +329,16 @@ def load_spec(path) -> Spec:
             r.fail(key + ".default", f"default must be a finite number, got {default!r}")
         dim = r.unit(key + ".unit", pd.get("unit"))
         r.declare(key, pname, dim)
+        rng = dict(UNBOUNDED)
+        if "range" in pd:
+            try:
+                rng = parse_range(pd["range"])
+            except ValueError as exc:
+                r.fail(key + ".range", str(exc))
+            if not in_range(float(default), rng):
+                r.fail(key + ".default", f"default {default!r} is outside the range {rng['text']}")
         params.append(Parameter(pname, pd["unit"], dim, float(default),
-                                r.text(key + ".description", pd.get("description")), pd.get("table", "")))
+                                r.text(key + ".description", pd.get("description")), pd.get("table", ""), rng))
 
     coords = []
     for cname, cd in r.table("coordinates", raw.get("coordinates"), required=True).items():

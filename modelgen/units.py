@@ -9,6 +9,8 @@ from fractions import Fraction
 
 import sympy as sp
 
+from .safe_expr import ExpressionError, parse_expression
+
 BASE = ("kg", "m", "s")
 
 _kg, _m, _s = sp.symbols("kg m s", positive=True)
@@ -38,9 +40,11 @@ def parse_unit(text: str) -> Dim:
         raise UnitError(f"empty unit {text!r}")
     src = text.strip().replace("^", "**").replace(" ", "*")
     try:
-        expr = sp.sympify(src, locals=dict(_NAMED))
-    except (sp.SympifyError, SyntaxError, TypeError) as exc:
-        raise UnitError(f"cannot read unit {text!r}") from exc
+        # unit strings come from files: the safe reader, no functions, never eval
+        expr = parse_expression(src, {k: v for k, v in _NAMED.items() if k.isidentifier()},
+                                functions={}, constants={}, new_symbol=sp.Symbol)
+    except ExpressionError as exc:
+        raise UnitError(f"cannot read unit {text!r} ({exc})") from None
     unknown = expr.free_symbols - {_kg, _m, _s}
     if unknown:
         raise UnitError(f"unknown unit {', '.join(sorted(map(str, unknown)))} in {text!r}")

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .integrate import STEPS_PER_CHUNK, check_mass_matrix, phase_flow
+from .integrate import STEPS_PER_CHUNK, check_mass_matrix, mass_matrix_problem, phase_flow
 from .model import Model, ModelError
 
 
@@ -250,6 +250,11 @@ class Simulator:
                 traj.outcome, traj.message = "integration_failed", f"reset {name} gave a non-finite state"
                 return traj
             traj.events.append(Event(t, name, phase, nxt, xm, xp, p, work))
+            problem = mass_matrix_problem(model, nxt, xp, p) if nxt != phase else None
+            if problem:
+                # every phase starts with a positive definite mass matrix, or the run stops
+                traj.outcome, traj.message, traj.t_end = "mass_matrix_not_positive_definite", problem, t
+                return traj
             # a section event continues the same phase on the guard's surface: it must
             # leave that surface before it can fire again
             disarm = {name} if nxt == phase else set()

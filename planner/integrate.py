@@ -50,10 +50,11 @@ def _rk_steps(f, x, p, D, K, quad=None):
 class PhaseFlow:
     """Chunk functions and guards of one phase of a loaded model."""
 
-    def __init__(self, model: Model, phase: str, method: str = "rk"):
+    def __init__(self, model: Model, phase: str, method: str = "rk", refine: int = 1):
         self.model = model
         self.phase = phase
         self.method = method
+        self.refine = int(refine)   # steps per time scale multiplied by this (accuracy checks)
         desc = model.desc["phases"][phase]
         self.state = desc["state"]
         self.nx = len(self.state)
@@ -108,7 +109,7 @@ class PhaseFlow:
     def time_step(self, p):
         f = self.model.functions.get(f"{self.phase}_time_scale")
         ts = float(f(p)) if f is not None else float(self.model.f("scales")(p)[1])
-        return ts / STEPS_PER_TIME_SCALE
+        return ts / (STEPS_PER_TIME_SCALE * self.refine)
 
     def max_duration(self, p):
         f = self.model.functions.get(f"{self.phase}_max_duration")
@@ -159,20 +160,40 @@ _FLOWS: dict = {}
 
 
 def phase_flow(model: Model, phase: str, method: str = "rk") -> PhaseFlow:
-    # keyed by the loaded functions, not the name: a user's model may share a built-in's name
-    key = (id(model.functions), phase, method)
+    # keyed by the loaded functions, not the name: a user's model may share a built-in's name;
+    # a model's step_refinement (planner.accuracy) multiplies the steps per time scale
+    refine = getattr(model, "step_refinement", 1)
+    key = (id(model.functions), phase, method, refine)
     fl = _FLOWS.get(key)
     if fl is None:
-        fl = _FLOWS[key] = PhaseFlow(model, phase, method)
+        fl = _FLOWS[key] = PhaseFlow(model, phase, method, refine)
     return fl
 
 
-def check_mass_matrix(model: Model, phase: str, x, p):
-    """Refuse to integrate a phase whose mass matrix is singular at x (e.g. all masses zero)."""
+def mass_matrix_problem(model: Model, phase: str, x, p):
+    """None if the mass matrix of phase at x is symmetric positive definite, else why not.
+
+    A kinetic energy that is not positive (a negative mass or inertia, or one zero where
+    nothing else moves that coordinate) gives accelerations that look fine and orbits
+    that are meaningless; a singular one has no accelerations at all.
+    """
     M = np.array(model.f(f"{phase}_mass_matrix")(x[:len(model.desc['phases'][phase]['state'])], p))
     if not np.all(np.isfinite(M)):
-        raise ModelError(f"mass matrix of phase {phase} is not finite for these parameters")
-    s = np.linalg.svd(M, compute_uv=False)
-    if s[-1] <= 1e-12 * max(s[0], 1e-300):
-        raise ModelError(f"singular mass matrix in phase {phase} (condition number > 1e12); "
-                         "check masses and inertias")
+        return f"mass matrix of phase {phase} is not finite for these parameters"
+    scale = max(float(np.max(np.abs(M))), 1e-300)
+    if np.max(np.abs(M - M.T)) > 1e-9 * scale:
+        return f"mass matrix of phase {phase} is not symmetric"
+    lam = np.linalg.eigvalsh(0.5 * (M + M.T))
+    tiny = 1e-12 * max(abs(lam[-1]), 1e-300)
+    if lam[0] <= tiny:
+        kind = "singular" if abs(lam[0]) <= tiny else "indefinite"
+        return (f"mass matrix of phase {phase} is {kind} (smallest eigenvalue {lam[0]:.3g}, largest "
+                f"{lam[-1]:.3g}); it must be positive definite: check masses and inertias")
+    return None
+
+
+def check_mass_matrix(model: Model, phase: str, x, p):
+    """Refuse (ModelError) to integrate a phase whose mass matrix is not positive definite at x."""
+    problem = mass_matrix_problem(model, phase, x, p)
+    if problem:
+        raise ModelError(problem)

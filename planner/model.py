@@ -44,6 +44,16 @@ def parse_value(name: str, text) -> float:
     return v
 
 
+def in_range(value: float, rng: dict) -> bool:
+    """Whether value lies in a model.json parameter range ({low, high, low_closed, high_closed})."""
+    lo, hi = rng.get("low"), rng.get("high")
+    if lo is not None and (value < lo or (value == lo and not rng.get("low_closed"))):
+        return False
+    if hi is not None and (value > hi or (value == hi and not rng.get("high_closed"))):
+        return False
+    return True
+
+
 @dataclass
 class Model:
     name: str
@@ -51,6 +61,8 @@ class Model:
     functions: dict
     path: Path
     params: np.ndarray = field(default=None)
+    # the fixed-step flow takes step_refinement times more steps per time scale (planner.accuracy)
+    step_refinement: int = 1
 
     # -- parameters -------------------------------------------------------------
     @property
@@ -95,7 +107,20 @@ class Model:
         if not np.all(np.isfinite(p)):
             bad = [n for n, v in zip(self.param_names, p) if not math.isfinite(v)]
             raise ModelError(f"parameters {', '.join(bad)} of model {self.name} are not finite")
+        self.check_ranges(p, via={pname: g for g in group_set for pname in
+                                  [gd["solves"] for gd in self.desc["groups"] if gd["name"] == g]})
         return p
+
+    def check_ranges(self, p, via=None):
+        """Refuse a parameter vector outside the spec's admissible ranges (one line naming
+        the parameter, its value and its range; `via`: parameter -> the group that set it)."""
+        via = via or {}
+        for pd, v in zip(self.desc["parameters"], np.asarray(p, dtype=float)):
+            rng = pd.get("range")
+            if rng and not in_range(float(v), rng):
+                how = f" (set through group {via[pd['name']]})" if pd["name"] in via else ""
+                raise ModelError(f"parameter {pd['name']} = {v:.6g}{how} is outside its admissible range "
+                                 f"{rng['text']} [{pd['unit']}] of model {self.name} ({pd['description']})")
 
     def f(self, name):
         try:

@@ -164,6 +164,7 @@ class Orbit:
     energy_change: float
     params: np.ndarray
     trajectory: Trajectory = field(repr=False, default=None)
+    accuracy: dict | None = None     # how the orbit was verified (planner.accuracy), when it was
 
     @property
     def max_abs_multiplier(self):
@@ -438,4 +439,5 @@ def orbit_to_dict(model, orbit: Orbit) -> dict:
         "durations": [[ph, float(d)] for ph, d in orbit.durations],
         "params": {n: float(v) for n, v in zip(model.param_names, orbit.params)},
         "groups": {n: float(v) for n, v in zip(model.group_names, model.groups(orbit.params))},
+        **({"accuracy": orbit.accuracy} if orbit.accuracy is not None else {}),
     }

@@ -444,7 +444,7 @@ CLI_CASES = {
                   "--leaps", "3", "--friction", "0.05"], "friction cone"),
     "no_orbit_json": (["fixed-point", "dsac", "--set", "A=0", "--guess", "0.47,-2.4,3.5", "--json"],
                       "no period-1 orbit"),
-    "singular_fp": (["fixed-point", "dsac", "--set", "m1=0", "--set", "m2=0"], "singular mass matrix"),
+    "singular_fp": (["fixed-point", "dsac", "--set", "m1=0", "--set", "m2=0"], "m1 = 0 is outside its admissible range (0, inf)"),
     "guess_len_sim": (["simulate", "dsac", "--guess", "1,2"], "needs 3"),
     "guess_len_fp": (["fixed-point", "dsac", "--guess", "1,2"], "needs 3"),
 }

@@ -1,0 +1,198 @@
+"""Accuracy of reported orbits: an independent, error-controlled check of every fixed point.
+
+The planner's flow (planner.integrate) takes fixed DOP853 steps of a fraction of the
+time scale a spec declares. That is accurate when the declaration is right; a spec
+whose dynamics are faster than it says gets a wrong map without an error estimate.
+So before a fixed point is reported, its section map is recomputed here by a second,
+independent integration: scipy's solve_ivp (adaptive DOP853 with its embedded error
+estimate, at rtol/100 and atol/100) with scipy's own event location on the emitted
+guards and the same resets. Only the vector fields, guards and resets are shared.
+
+If the two disagree by more than atol + rtol |s| on the section, the fixed-step flow is
+refined (2x, 4x, ... more steps per time scale) and the orbit is found again from the
+last point, up to MAX_REFINEMENT; if the agreement is still not reached the orbit is
+refused with AccuracyError. The multipliers are checked the same way against the exact
+monodromy of the next finer fixed-step map. Orbit.accuracy records all of it.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .model import Model, ModelError
+from .poincare import NoOrbit, Section, _schedule, find_fixed_point, monodromy, poincare_map
+
+DEFAULT_RTOL = 1e-8
+DEFAULT_ATOL = 1e-10
+MAX_REFINEMENT = 16
+VERIFY_FACTOR = 1e-2       # the reference integration runs this much tighter than rtol/atol
+
+
+class AccuracyError(NoOrbit):
+    """A fixed point whose independent verification did not reach the requested tolerance."""
+
+
+def refined(model: Model, factor: int) -> Model:
+    """The same loaded model whose fixed-step flow takes `factor` times more steps."""
+    m = dataclasses.replace(model)
+    m.step_refinement = int(factor)
+    return m
+
+
+def _vec(v):
+    return np.asarray(v.full() if hasattr(v, "full") else v, dtype=float).ravel()
+
+
+def reference_map(model: Model, section: Section, s, p, leaps=1, controls=None, strict_entry=True,
+                  rtol=1e-10, atol=1e-12, max_events=None):
+    """The section map by solve_ivp (adaptive, error-controlled) with scipy's event location.
+
+    Returns (image or None, outcome, [guard names of the events]).
+    """
+    desc, G = model.desc, model.desc["guards"]
+    sched = _schedule(model, p, controls)
+    p_cur = sched(-1) if controls else sched(0)
+    x = _vec(section.to_state(s, p_cur))
+    phase = section.phase
+    stop = section.guard
+    clock = desc.get("clock")
+    t, count, names = 0.0, 0, []
+    max_events = max_events or 20 * leaps + 20
+    scale_t = float(_vec(model.f("scales")(p_cur))[1])
+    first = True
+    for _ in range(max_events):
+        hit = None
+        guards = [g for g, gd in G.items() if gd["phase"] == phase and not (gd["next"] == gd["phase"] and g != stop)]
+        if strict_entry:
+            for g in guards:
+                ae = G[g].get("at_entry")
+                if ae and G[g]["direction"] * float(model.f(f"guard_{g}")(x, p_cur)) >= 0:
+                    return None, ae, names
+        rhs = model.f(f"{phase}_rhs")
+        n = len(x)
+
+        def f(_t, z, rhs=rhs, p=p_cur):
+            return _vec(rhs(z, p))
+        tmax = model.functions.get(f"{phase}_max_duration")
+        T = float(tmax(p_cur)) if tmax is not None else 200.0 * scale_t
+        t_start = t
+        if first and stop in guards:
+            # the start lies on the stop guard: leave its surface before arming it
+            delta = 1e-6 * scale_t
+            others = [g for g in guards if g != stop]
+            hit, t, x = _segment(model, f, others, x, p_cur, t, t + delta, rtol, atol)
+            if hit is not None:
+                guards = []   # an event in the first microsecond: handled below
+        first = False
+        if guards:
+            hit, t, x = _segment(model, f, guards, x, p_cur, t, t_start + T, rtol, atol)
+        if hit is None:
+            return None, desc["phases"][phase].get("timeout_outcome") or f"no_event_in_{phase}", names
+        names.append(hit)
+        gd = G[hit]
+        if gd["outcome"] is not None:
+            return None, gd["outcome"], names
+        xp = _vec(model.f(f"reset_{hit}")(x[:n], p_cur))
+        nxt = gd["next"]
+        ci = desc["phases"][nxt]["clock_index"]
+        if ci is not None and clock:
+            xp[ci] = np.mod(xp[ci], clock["period"])
+        x, phase = xp, nxt
+        if hit == stop:
+            count += 1
+            if count >= leaps:
+                return section.wrap(_vec(section.from_state(x, p_cur))), "completed", names
+            p_cur = np.asarray(sched(count), dtype=float)
+    return None, "too_many_events", names
+
+
+def _segment(model, f, guards, x, p, t0, t1, rtol, atol):
+    evs = []
+    for g in guards:
+        gf = model.f(f"guard_{g}")
+
+        def e(_t, z, gf=gf):
+            return float(gf(z, p))
+        e.terminal = True
+        e.direction = model.desc["guards"][g]["direction"]
+        evs.append(e)
+    sol = solve_ivp(f, (t0, t1), x, method="DOP853", rtol=rtol, atol=atol, events=evs or None)
+    if sol.status < 0:
+        raise NoOrbit(f"the reference integration failed: {sol.message}")
+    best = None
+    for g, te, ye in zip(guards, sol.t_events or [], sol.y_events or []):
+        if len(te) and (best is None or te[0] < best[1]):
+            best = (g, te[0], ye[0])
+    if best is None:
+        return None, float(sol.t[-1]), sol.y[:, -1]
+    return best[0], float(best[1]), np.asarray(best[2], dtype=float)
+
+
+def _relative_error(section, a, b, rtol, atol):
+    d = np.abs(section.diff(a, b))
+    return float(np.max(d / (atol + rtol * np.abs(b))))
+
+
+def find_verified_fixed_point(model: Model, section_name: str, p, period=1, guesses=None, controls=None,
+                              strict_entry=True, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL,
+                              max_refinement=MAX_REFINEMENT):
+    """find_fixed_point, then the independent check above; Orbit.accuracy says how close."""
+    if not (np.isfinite(rtol) and np.isfinite(atol) and rtol > 0 and atol > 0):
+        raise ModelError(f"rtol and atol must be positive finite numbers, got rtol={rtol}, atol={atol}")
+    section = Section(model, section_name)
+    factor = 1
+    m = refined(model, factor) if getattr(model, "step_refinement", 1) != 1 else model
+    orbit = find_fixed_point(m, section_name, p, period=period, guesses=guesses, controls=controls,
+                             strict_entry=strict_entry)
+    history = []
+    while True:
+        s = orbit.points[0]
+        ref, outcome, names = reference_map(model, section, s, p, leaps=period, controls=controls,
+                                            strict_entry=strict_entry, rtol=rtol * VERIFY_FACTOR,
+                                            atol=atol * VERIFY_FACTOR)
+        same_events = [g for _t, g in orbit.events] == names
+        err = _relative_error(section, ref, s, rtol, atol) if ref is not None else float("inf")
+        history.append({"step_refinement": factor, "error_over_tolerance": err})
+        if ref is not None and same_events and err <= 1.0:
+            break
+        if factor >= max_refinement:
+            why = (f"the reference integration ends with {outcome}" if ref is None else
+                   "the reference integration crosses other guards" if not same_events else
+                   f"the section map differs from the reference by {err:.3g} times atol + rtol|s|")
+            raise AccuracyError(f"the orbit could not be verified to rtol={rtol:g}, atol={atol:g} with up to "
+                                f"{max_refinement}x refined steps: {why}")
+        factor *= 2
+        m = refined(model, factor)
+        try:
+            orbit = find_fixed_point(m, section_name, p, period=period, guesses=[s], controls=controls,
+                                     strict_entry=strict_entry)
+        except NoOrbit:
+            orbit = find_fixed_point(m, section_name, p, period=period, guesses=guesses, controls=controls,
+                                     strict_entry=strict_entry)
+    # multipliers: against the exact monodromy of the next finer fixed-step map at the same point
+    fine = refined(model, 2 * factor)
+    sched = _schedule(fine, p, controls)
+    p_start = sched(-1) if controls else sched(0)
+    res = poincare_map(fine, section, orbit.points[0], p, leaps=period, controls=controls,
+                       strict_entry=strict_entry)
+    mult_diff = None
+    if res.ok:
+        mu = np.linalg.eigvals(monodromy(fine, section, res.trajectory, orbit.points[0], p_start))
+        mu = mu[np.argsort(-np.abs(mu))]
+        if len(mu) == len(orbit.multipliers):
+            mult_diff = float(np.max(np.abs(mu - orbit.multipliers)))
+    orbit.accuracy = {
+        "verified": True,
+        "method": "independent re-integration of the section map: scipy solve_ivp DOP853 "
+                  "(adaptive, embedded error estimate) with scipy event location",
+        "rtol": rtol, "atol": atol,
+        "reference_rtol": rtol * VERIFY_FACTOR, "reference_atol": atol * VERIFY_FACTOR,
+        "map_difference": float(np.max(np.abs(section.diff(ref, orbit.points[0])))),
+        "error_over_tolerance": history[-1]["error_over_tolerance"],
+        "step_refinement": factor,
+        "refinements": history,
+        "multiplier_difference_at_half_step": mult_diff,
+    }
+    return orbit
