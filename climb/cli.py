@@ -11,8 +11,49 @@ import sys
 import time
 
 
+# Exit codes of every command (docs/errors.md is generated from these and the classes below)
+EXIT_OK = 0
+EXIT_STALE = 1
+EXIT_BAD_INPUT = 2
+EXIT_NO_ORBIT = 3
+EXIT_OUTCOME = 4
+EXIT_NOT_VERIFIED = 5
+EXIT_INTERNAL = 70
+EXIT_INTERRUPTED = 130
+EXIT_CODES = {
+    EXIT_OK: "success",
+    EXIT_STALE: "`climb derive --check`: the generated files are not what the specs give",
+    EXIT_BAD_INPUT: "bad input: a malformed or unsafe spec or published file, an unknown model, section or "
+                    "parameter, a value that is not finite or outside its admissible range, a mass matrix "
+                    "that is not positive definite, a usage error",
+    EXIT_NO_ORBIT: "`climb fixed-point`: no periodic orbit was found (the message gives the reason, often an outcome)",
+    EXIT_OUTCOME: "`climb simulate`: the run ended with a named outcome before completing its leaps",
+    EXIT_NOT_VERIFIED: "`climb fixed-point`: an orbit was found but its independent verification did not "
+                       "reach --rtol/--atol",
+    EXIT_INTERNAL: "internal error (a bug): one line; rerun with --debug for the traceback",
+    EXIT_INTERRUPTED: "interrupted (Ctrl-C)",
+}
+
+
+def exit_code_for(exc_type) -> int:
+    """The exit code main() gives an exception class (CliError carries its own)."""
+    from climb.planner.accuracy import AccuracyError
+    from climb.planner.poincare import NoOrbit
+    if issubclass(exc_type, AccuracyError):
+        return EXIT_NOT_VERIFIED
+    if issubclass(exc_type, NoOrbit):
+        return EXIT_NO_ORBIT
+    if issubclass(exc_type, KeyboardInterrupt):
+        return EXIT_INTERRUPTED
+    if issubclass(exc_type, (ValueError, KeyError, RuntimeError, OSError, ArithmeticError)):
+        return EXIT_BAD_INPUT
+    return EXIT_INTERNAL
+
+
 class CliError(Exception):
-    def __init__(self, msg, code=2, payload=None):
+    """A command-line error with its exit code; the message is one line."""
+
+    def __init__(self, msg, code=EXIT_BAD_INPUT, payload=None):
         super().__init__(msg)
         self.code = code
         self.payload = payload
@@ -65,7 +106,7 @@ def cmd_derive(args):
         if args.json:
             _emit_json({"check": args.check, "stale": {str(spec_file): stale}})
         if args.check and stale:
-            raise CliError(f"generated files are stale: {', '.join(stale)}", code=1)
+            raise CliError(f"generated files are stale: {', '.join(stale)}", code=EXIT_STALE)
         return
     names = model_names() if args.all or not args.model else [args.model]
     if args.model and args.model not in model_names():
@@ -82,7 +123,7 @@ def cmd_derive(args):
         _emit_json({"check": args.check, "stale": stale_all, "seconds": round(time.perf_counter() - t0, 2)})
     if args.check and any(stale_all.values()):
         files = [f for v in stale_all.values() for f in v]
-        raise CliError(f"generated/ is stale: {', '.join(files)} (run climb derive --all)", code=1)
+        raise CliError(f"generated/ is stale: {', '.join(files)} (run climb derive --all)", code=EXIT_STALE)
 
 
 def cmd_params(args):
@@ -227,17 +268,21 @@ def _default_section(m, name):
 
 
 def cmd_fixed_point(args):
-    from climb.planner.poincare import NoOrbit, find_fixed_point, orbit_to_dict
+    from climb.planner.accuracy import AccuracyError, find_verified_fixed_point
+    from climb.planner.poincare import NoOrbit, orbit_to_dict
     m, p, controls = _model_and_params(args)
     section = _default_section(m, args.section)
     period = args.period
     if controls and period % 2:
         raise CliError("alternating _L/_R controls need an even --period")
     try:
-        orbit = find_fixed_point(m, section, p, period=period, guesses=_guesses(args), controls=controls,
-                                 strict_entry=not args.thesis_contact)
+        # every reported orbit is verified by an independent error-controlled integration
+        orbit = find_verified_fixed_point(m, section, p, period=period, guesses=_guesses(args), controls=controls,
+                                          strict_entry=not args.thesis_contact, rtol=args.rtol, atol=args.atol)
+    except AccuracyError as exc:
+        raise CliError(str(exc), code=exit_code_for(AccuracyError), payload={"error": str(exc)} if args.json else None) from None
     except NoOrbit as exc:
-        raise CliError(str(exc), code=3, payload={"error": str(exc)} if args.json else None) from None
+        raise CliError(str(exc), code=exit_code_for(NoOrbit), payload={"error": str(exc)} if args.json else None) from None
     d = orbit_to_dict(m, orbit)
     if args.json:
         _emit_json(d)
@@ -252,6 +297,10 @@ def cmd_fixed_point(args):
     if orbit.work:
         eff = "n/a" if orbit.efficiency is None else f"{orbit.efficiency:.4g}"
         print(f"  motor work {orbit.work:.5g} J per period, efficiency {eff}")
+    acc = orbit.accuracy
+    print(f"  verified: an independent solve_ivp map agrees to {acc['map_difference']:.2g} "
+          f"({acc['error_over_tolerance']:.2g} of atol + rtol|s|, rtol {acc['rtol']:g}, atol {acc['atol']:g}; "
+          f"step refinement x{acc['step_refinement']})")
 
 
 def cmd_simulate(args):
@@ -301,7 +350,7 @@ def cmd_simulate(args):
         if args.plot:
             print(f"  figure: {args.plot}")
     if not tr.ok:
-        raise CliError(tr.message or tr.outcome, code=4)
+        raise CliError(tr.message or tr.outcome, code=EXIT_OUTCOME)
 
 
 def _dtar_params(args):
@@ -415,6 +464,16 @@ def _nonnegative_float(text):
     return v
 
 
+def _positive_float(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+    if not (v > 0 and v != float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return v
+
+
 def _orbit_arguments(s):
     """Arguments shared by the commands that run a model from a section point."""
     s.add_argument("model")
@@ -432,7 +491,7 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message):
         sys.stderr.write(f"climb: error: {self.prog.split()[-1]}: {message} (see {self.prog} --help)\n")
-        sys.exit(2)
+        sys.exit(EXIT_BAD_INPUT)
 
 
 def build_parser():
@@ -465,6 +524,11 @@ def build_parser():
     s = sub.add_parser("fixed-point", help="periodic orbit of a Poincare map by shooting, with exact multipliers")
     _orbit_arguments(s)
     s.add_argument("--period", type=_positive_int, default=1)
+    # -- trust (issue 11): accuracy of the reported orbit
+    s.add_argument("--rtol", type=_positive_float, default=1e-8,
+                   help="relative tolerance the orbit is verified to (independent solve_ivp map; default 1e-8)")
+    s.add_argument("--atol", type=_positive_float, default=1e-10,
+                   help="absolute tolerance of the verification (default 1e-10)")
     s.set_defaults(func=cmd_fixed_point)
 
     s = sub.add_parser("simulate", help="event-located hybrid simulation over N leaps")
@@ -517,17 +581,17 @@ def main(argv=None):
         if getattr(args, "json", False):
             _emit_json({"error": msg})
         print(f"climb: error: {msg}", file=sys.stderr)
-        return 2
+        return exit_code_for(type(exc))
     except KeyboardInterrupt:
         print("climb: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except Exception as exc:  # anything else is a bug: still one line unless --debug
         if args.debug:
             raise
         print(f"climb: internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''} "
               "(rerun with --debug for the traceback)", file=sys.stderr)
-        return 70
-    return 0
+        return EXIT_INTERNAL
+    return EXIT_OK
 
 
 if __name__ == "__main__":

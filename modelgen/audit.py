@@ -80,7 +80,7 @@ _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 class AuditError(ValueError):
-    pass
+    """A published-equations file that cannot be read or audited; the message is one line."""
 
 
 def parse(text, where="", extra=None):

@@ -19,7 +19,7 @@ from . import units as U
 
 
 class NondimError(ValueError):
-    pass
+    """A spec whose parameters do not admit the declared nondimensional groups."""
 
 
 @dataclass

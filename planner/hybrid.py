@@ -16,6 +16,32 @@ from .integrate import STEPS_PER_CHUNK, check_mass_matrix, mass_matrix_problem, 
 from .model import Model, ModelError
 
 
+# what each outcome means (docs/errors.md lists these with the models' own outcomes)
+OUTCOME_TEXT = {
+    "never_reached_wall": "the orbit never reaches the other wall",
+    "fell_back_to_takeoff_wall": "the robot falls back into the take-off wall",
+    "zero_length_stance": "zero-length stance: the normal force already pulls at impact",
+    "left_friction_cone": "the contact force leaves the friction cone",
+    "never_released": "the stance never ends (the normal force never crosses zero)",
+    "leg_collapsed": "the leg collapses",
+    "fell": "the body reaches the ground",
+    "integration_failed": "the integration failed (non-finite state)",
+}
+MAX_STEPS_PER_PHASE = 100_000   # Runge-Kutta steps one phase may take before step_limit_reached
+
+# outcomes the simulator itself gives (not a guard of the model): name -> meaning
+SIMULATOR_OUTCOMES = {
+    "completed": "the requested number of section crossings was reached (not an error)",
+    "integration_failed": OUTCOME_TEXT["integration_failed"] + " or a reset gave a non-finite state",
+    "left_friction_cone": OUTCOME_TEXT["left_friction_cone"] + " (with --friction)",
+    "mass_matrix_not_positive_definite": "a phase begins where its mass matrix is not positive definite",
+    "step_limit_reached": f"a phase took more than {MAX_STEPS_PER_PHASE} steps (its time scale is tiny "
+                          "against its max_duration)",
+    "section_not_reached": "the section's guard was not reached within the event budget (20 per leap + 20)",
+    "too_many_events": "no stop within the event budget",
+}
+
+
 @dataclass
 class Event:
     t: float
@@ -127,9 +153,16 @@ class Simulator:
                 return "left_friction_cone", t0, xa, (samples_t, samples_x)
         T_max = flow.max_duration(p)
         Dc = STEPS_PER_CHUNK * flow.time_step(p)
+        if not (np.isfinite(Dc) and Dc > 0 and np.isfinite(T_max)):
+            return "integration_failed", t0, xa, (samples_t, samples_x)
         t = 0.0
         x = np.array(xa, dtype=float)
+        chunks = 0
         while t < T_max:
+            chunks += 1
+            if chunks * STEPS_PER_CHUNK > MAX_STEPS_PER_PHASE:
+                # bounded work whatever the parameters (a stiff spring with a long max_duration)
+                return "step_limit_reached", t0 + t, x, (samples_t, samples_x)
             X = np.array(flow.chunk(x, p, Dc))
             G = np.array(flow.guard_map(X[:nx, :], p)) if flow.guards else np.zeros((0, STEPS_PER_CHUNK))
             if not np.all(np.isfinite(X)):
@@ -273,14 +306,5 @@ class Simulator:
 
     @staticmethod
     def _outcome_message(outcome, phase, t):
-        text = {
-            "never_reached_wall": "the orbit never reaches the other wall",
-            "fell_back_to_takeoff_wall": "the robot falls back into the take-off wall",
-            "zero_length_stance": "zero-length stance: the normal force already pulls at impact",
-            "left_friction_cone": "the contact force leaves the friction cone",
-            "never_released": "the stance never ends (the normal force never crosses zero)",
-            "leg_collapsed": "the leg collapses",
-            "fell": "the body reaches the ground",
-            "integration_failed": "the integration failed (non-finite state)",
-        }.get(outcome, outcome.replace("_", " "))
+        text = OUTCOME_TEXT.get(outcome, outcome.replace("_", " "))
         return f"{text} (phase {phase}, t = {t:.6g} s)"
