@@ -259,7 +259,15 @@ class Simulator:
         count = 0
         t = t0
         disarm = {stop_guard} if stop_guard else set()
+        checked = (phase, p)
         for _ in range(max_events):
+            if checked[0] != phase or checked[1] is not p:
+                # every phase starts with a positive definite mass matrix, or the run stops
+                checked = (phase, p)
+                problem = mass_matrix_problem(model, phase, x, p)
+                if problem:
+                    traj.outcome, traj.message, traj.t_end = "mass_matrix_not_positive_definite", problem, t
+                    return traj
             flow = phase_flow(model, phase, self.method)
             xa = np.r_[x, 0.0] if flow.has_work else x
             name, t, xe, (ts, xs) = self.run_phase(phase, xa, p, t, active_all, friction, record, disarm)
@@ -283,11 +291,6 @@ class Simulator:
                 traj.outcome, traj.message = "integration_failed", f"reset {name} gave a non-finite state"
                 return traj
             traj.events.append(Event(t, name, phase, nxt, xm, xp, p, work))
-            problem = mass_matrix_problem(model, nxt, xp, p) if nxt != phase else None
-            if problem:
-                # every phase starts with a positive definite mass matrix, or the run stops
-                traj.outcome, traj.message, traj.t_end = "mass_matrix_not_positive_definite", problem, t
-                return traj
             # a section event continues the same phase on the guard's surface: it must
             # leave that surface before it can fire again
             disarm = {name} if nxt == phase else set()
