@@ -59,6 +59,12 @@ class CliError(Exception):
         self.payload = payload
 
 
+def _one_line(msg) -> str:
+    """A message as one printable line: control characters and line breaks (which a user's
+    file or --set text may carry into it) are shown escaped."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(msg))
+
+
 def _emit_json(obj):
     sys.stdout.write(json.dumps(obj, indent=1, sort_keys=False, default=float) + "\n")
 
@@ -490,7 +496,7 @@ class _Parser(argparse.ArgumentParser):
     """Usage errors are one line too (argparse would print the whole usage first)."""
 
     def error(self, message):
-        sys.stderr.write(f"climb: error: {self.prog.split()[-1]}: {message} (see {self.prog} --help)\n")
+        sys.stderr.write(f"climb: error: {self.prog.split()[-1]}: {_one_line(message)} (see {self.prog} --help)\n")
         sys.exit(EXIT_BAD_INPUT)
 
 
@@ -572,12 +578,12 @@ def main(argv=None):
             raise
         if exc.payload is not None:
             _emit_json(exc.payload)
-        print(f"climb: error: {exc}", file=sys.stderr)
+        print(f"climb: error: {_one_line(exc)}", file=sys.stderr)
         return exc.code
     except (ValueError, KeyError, RuntimeError, OSError, ArithmeticError) as exc:
         if args.debug:
             raise
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        msg = _one_line(str(exc).splitlines()[0]) if str(exc).strip() else type(exc).__name__
         if getattr(args, "json", False):
             _emit_json({"error": msg})
         print(f"climb: error: {msg}", file=sys.stderr)
@@ -588,7 +594,7 @@ def main(argv=None):
     except Exception as exc:  # anything else is a bug: still one line unless --debug
         if args.debug:
             raise
-        print(f"climb: internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''} "
+        print(f"climb: internal error: {type(exc).__name__}: {_one_line(str(exc).splitlines()[0]) if str(exc).strip() else ''} "
               "(rerun with --debug for the traceback)", file=sys.stderr)
         return EXIT_INTERNAL
     return EXIT_OK

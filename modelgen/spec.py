@@ -215,11 +215,32 @@ class _Reader:
         self.raw = raw
         self.dims: dict = {}
         self.symbols: dict = {}
+        self.where = "(top level)"   # the key being read, for the safety net of load_spec
+
+    def ref(self, key, value, valid, what, optional=False):
+        """A name that refers to something the spec declares (a phase, reset, guard...)."""
+        self.where = key
+        if value is None and optional:
+            return None
+        if not isinstance(value, str) or value not in valid:
+            shown = value if isinstance(value, str) else repr(value)
+            self.fail(key, f"unknown {what} '{shown}' (valid: {', '.join(valid) or 'none'})")
+        return value
+
+    def name(self, key, value, optional=True):
+        """An outcome or other identifier-like string."""
+        self.where = key
+        if value is None and optional:
+            return None
+        if not isinstance(value, str) or not value.isidentifier():
+            self.fail(key, f"expected a name (letters, digits, _), got {value!r}")
+        return value
 
     def fail(self, key, msg):
         raise SpecError(f"{self.path.name}: {key}: {msg}")
 
     def table(self, key, value, required=False):
+        self.where = key
         if value is None:
             if required:
                 self.fail(key, "missing section")
@@ -229,6 +250,7 @@ class _Reader:
         return value
 
     def text(self, key, value, required=True):
+        self.where = key
         if value is None and not required:
             return ""
         if not isinstance(value, str) or not value.strip():
@@ -246,12 +268,14 @@ class _Reader:
         self.dims[name] = dim
 
     def unit(self, key, text):
+        self.where = key
         try:
             return U.parse_unit(self.text(key, text))
         except U.UnitError as exc:
             self.fail(key, str(exc))
 
     def expr(self, key, value, allowed=None, unit=None):
+        self.where = key
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             value = repr(value)
         text = self.text(key, value)
@@ -310,6 +334,18 @@ def load_spec(path) -> Spec:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SpecError(f"{path.name}: not valid TOML ({str(exc).splitlines()[0]})") from None
     r = _Reader(path, raw)
+    try:
+        return _read_spec(path, data, raw, r)
+    except SpecError:
+        raise
+    except (TypeError, AttributeError, KeyError, IndexError, ValueError, ZeroDivisionError) as exc:
+        # a value of an unexpected type that no check above caught: still one line naming the key
+        detail = str(exc).splitlines()[0] if str(exc) else ""
+        raise SpecError(f"{path.name}: {r.where}: malformed value ({type(exc).__name__}"
+                        f"{': ' + detail[:120] if detail else ''})") from None
+
+
+def _read_spec(path, data, raw, r) -> Spec:
     for key in raw:
         if key not in _KNOWN_TOP:
             r.fail(key, f"unknown section (valid: {', '.join(sorted(_KNOWN_TOP))})")
@@ -420,8 +456,13 @@ def load_spec(path) -> Spec:
                     if group_key == "coordinates":
                         r.declare(ckey, cname + "_dot", tuple(a - b for a, b in zip(dim, time_dim)))
                 out.append(Coordinate(cname, cd["unit"], dim, cd.get("description", "")))
-        phases[phname] = Phase(phname, list(phd.get("contacts", [])), pcoords or list(coords), anchors, {},
-                               phd.get("description", ""), phd.get("timeout_outcome", f"no_event_in_{phname}"))
+        pcontacts = phd.get("contacts", [])
+        if not isinstance(pcontacts, list) or not all(isinstance(c, str) for c in pcontacts):
+            r.fail(key + ".contacts", "expected a list of contact names")
+        r.text(key + ".description", phd.get("description"), required=False)
+        phases[phname] = Phase(phname, list(pcontacts), pcoords or list(coords), anchors, {},
+                               phd.get("description", ""),
+                               r.name(key + ".timeout_outcome", phd.get("timeout_outcome")) or f"no_event_in_{phname}")
         if "time_scale" in phd:
             phases[phname].time_scale = r.expr(key + ".time_scale", phd["time_scale"],
                                                allowed={pp.name: pp for pp in params}, unit=time_dim)
@@ -520,21 +561,17 @@ def load_spec(path) -> Spec:
         key = f"resets.{rname}"
         rd = r.table(key, rd)
         kind = rd.get("kind")
-        if kind not in ("identity", "plastic_impact", "coordinate_change"):
+        if not isinstance(kind, str) or kind not in ("identity", "plastic_impact", "coordinate_change"):
             r.fail(key + ".kind", f"unknown reset kind '{kind}' (valid: identity, plastic_impact, coordinate_change)")
         rs = Reset(rname, kind)
         if kind == "plastic_impact":
-            rs.contact = rd.get("contact")
-            if rs.contact not in contacts:
-                r.fail(key + ".contact", f"unknown contact '{rs.contact}'")
+            rs.contact = r.ref(key + ".contact", rd.get("contact"), contacts, "contact")
         flip = rd.get("then_flip", rd.get("flip"))
-        if flip is not None and flip not in flips:
+        if flip is not None and (not isinstance(flip, str) or flip not in flips):
             r.fail(key + ".flip", f"unknown flip '{flip}'")
         rs.flip = flip
         if kind == "coordinate_change":
-            rs.to_phase = rd.get("to_phase")
-            if rs.to_phase not in phases:
-                r.fail(key + ".to_phase", f"unknown phase '{rs.to_phase}'")
+            rs.to_phase = r.ref(key + ".to_phase", rd.get("to_phase"), phases, "phase")
             for cname, ex in r.table(key + ".set", rd.get("set")).items():
                 if cname not in r.dims:
                     r.fail(f"{key}.set.{cname}", f"unknown coordinate '{cname}'")
@@ -545,18 +582,17 @@ def load_spec(path) -> Spec:
     for gname, gd in r.table("guards", raw.get("guards")).items():
         key = f"guards.{gname}"
         gd = r.table(key, gd)
-        ph = gd.get("phase")
-        if ph not in phases:
-            r.fail(key + ".phase", f"unknown phase '{ph}' (valid: {', '.join(phases)})")
+        ph = r.ref(key + ".phase", gd.get("phase"), phases, "phase")
         direction = gd.get("direction")
         if direction not in (1, -1, 0):
             r.fail(key + ".direction", "direction must be 1 (rising), -1 (falling) or 0 (either)")
-        nxt, reset, outcome = gd.get("next"), gd.get("reset"), gd.get("outcome")
+        nxt, reset = gd.get("next"), gd.get("reset")
+        outcome = r.name(key + ".outcome", gd.get("outcome"))
+        r.name(key + ".at_entry", gd.get("at_entry"))
+        r.text(key + ".description", gd.get("description"), required=False)
         if outcome is None:
-            if nxt not in phases:
-                r.fail(key + ".next", f"unknown phase '{nxt}' (valid: {', '.join(phases)})")
-            if reset not in resets:
-                r.fail(key + ".reset", f"unknown reset '{reset}' (valid: {', '.join(resets)})")
+            r.ref(key + ".next", nxt, phases, "phase")
+            r.ref(key + ".reset", reset, resets, "reset")
         elif nxt is not None:
             r.fail(key, "a guard has either an 'outcome' or a 'next' phase, not both")
         ex = r.expr(key + ".expr", gd.get("expr"))
@@ -568,8 +604,8 @@ def load_spec(path) -> Spec:
     for sname, sd in r.table("sections", raw.get("sections")).items():
         key = f"sections.{sname}"
         sd = r.table(key, sd)
-        if sd.get("guard") not in guards:
-            r.fail(key + ".guard", f"unknown guard '{sd.get('guard')}' (valid: {', '.join(guards)})")
+        r.ref(key + ".guard", sd.get("guard"), guards, "guard")
+        r.text(key + ".description", sd.get("description"), required=False)
         state = sd.get("state")
         if not isinstance(state, list) or not state or not all(isinstance(s, str) and s in r.dims for s in state):
             r.fail(key + ".state", "expected a list of state names")
@@ -624,9 +660,10 @@ def load_spec(path) -> Spec:
 
 def _phase_list(r, key, d, phases):
     ph = d.get("phases", list(phases))
+    if not isinstance(ph, list):
+        r.fail(key + ".phases", "expected a list of phase names")
     for p in ph:
-        if p not in phases:
-            r.fail(key + ".phases", f"unknown phase '{p}'")
+        r.ref(key + ".phases", p, phases, "phase")
     return list(ph)
 
 
