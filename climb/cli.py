@@ -343,6 +343,14 @@ def cmd_simulate(args):
            "trajectory": [{"phase": seg.phase, "state_names": m.phase_state(seg.phase),
                            "t": [float(v) for v in seg.t], "x": [[float(v) for v in row] for row in seg.x]}
                           for seg in tr.segments]}
+    if args.friction is None:
+        # the section points' accuracy: an independent error-controlled re-integration
+        from climb.planner.accuracy import verify_simulation
+        out["accuracy"] = verify_simulation(m, section, s0, p, pts, tr.outcome, args.leaps, controls=controls,
+                                            changes=changes, strict_entry=not args.thesis_contact,
+                                            rtol=args.rtol, atol=args.atol)
+    else:
+        out["accuracy"] = {"method": "not verified: friction-cone events are not part of the reference integration"}
     if args.plot:
         plot_trajectory(m, tr, args.plot, section=section.guard)
         out["plot"] = args.plot
@@ -353,6 +361,14 @@ def cmd_simulate(args):
               + (f" ({tr.message})" if tr.message else ""))
         for i, pt in enumerate(pts[-5:]):
             print("  " + ", ".join(f"{n}={v:.6g}" for n, v in zip(section.state_names, pt)))
+        acc = out["accuracy"]
+        if "section_point_differences" in acc:
+            worst = max(acc["section_point_differences"], default=0.0)
+            print(f"  accuracy: section points within {worst:.2g} of an independent solve_ivp run"
+                  + ("" if acc["within_tolerance"] else
+                     f" (outside rtol {acc['rtol']:g}/atol {acc['atol']:g} from leap "
+                     f"{acc['first_leap_outside_tolerance'] or acc['reference_leaps'] + 1}; "
+                     f"reference outcome {acc['reference_outcome']})"))
         if args.plot:
             print(f"  figure: {args.plot}")
     if not tr.ok:
@@ -545,6 +561,9 @@ def build_parser():
     s.add_argument("--step-leap", type=_positive_int, default=1, help="leap from which --step applies")
 
     s.add_argument("--plot", metavar="FILE.png")
+    # -- trust (issue 11): accuracy of the reported section points
+    s.add_argument("--rtol", type=_positive_float, default=1e-8, help="tolerance the section points are checked to")
+    s.add_argument("--atol", type=_positive_float, default=1e-10)
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("dtar", help="DTAR climbing conditions, climb rate and parameter maps")

@@ -13,6 +13,7 @@ refined (2x, 4x, ... more steps per time scale) and the orbit is found again fro
 last point, up to MAX_REFINEMENT; if the agreement is still not reached the orbit is
 refused with AccuracyError. The multipliers are checked the same way against the exact
 monodromy of the next finer fixed-step map. Orbit.accuracy records all of it.
+`climb simulate` reports the same comparison leap by leap (verify_simulation).
 """
 from __future__ import annotations
 
@@ -46,13 +47,14 @@ def _vec(v):
 
 
 def reference_map(model: Model, section: Section, s, p, leaps=1, controls=None, strict_entry=True,
-                  rtol=1e-10, atol=1e-12, max_events=None):
+                  rtol=1e-10, atol=1e-12, max_events=None, changes=None, points=None):
     """The section map by solve_ivp (adaptive, error-controlled) with scipy's event location.
 
-    Returns (image or None, outcome, [guard names of the events]).
+    Returns (image or None, outcome, [guard names of the events]); the section point of
+    every crossing is appended to `points` when a list is given.
     """
     desc, G = model.desc, model.desc["guards"]
-    sched = _schedule(model, p, controls)
+    sched = _schedule(model, p, controls, changes)
     p_cur = sched(-1) if controls else sched(0)
     x = _vec(section.to_state(s, p_cur))
     phase = section.phase
@@ -101,6 +103,8 @@ def reference_map(model: Model, section: Section, s, p, leaps=1, controls=None, 
             xp[ci] = np.mod(xp[ci], clock["period"])
         x, phase = xp, nxt
         if hit == stop:
+            if points is not None:
+                points.append(section.wrap(_vec(section.from_state(x, p_cur))))
             count += 1
             if count >= leaps:
                 return section.wrap(_vec(section.from_state(x, p_cur))), "completed", names
@@ -196,3 +200,34 @@ def find_verified_fixed_point(model: Model, section_name: str, p, period=1, gues
         "multiplier_difference_at_half_step": mult_diff,
     }
     return orbit
+
+
+def verify_simulation(model: Model, section: Section, s0, p, section_points, outcome, leaps, controls=None,
+                      changes=None, strict_entry=True, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+    """How far the section points of a fixed-step simulation are from the reference integration's.
+
+    A report (dict), not a refusal: a long simulation of a chaotic or unstable orbit drifts
+    from any second integration, and the numbers say by how much, leap by leap.
+    """
+    ref_points: list = []
+    try:
+        _img, ref_outcome, _names = reference_map(model, section, s0, p, leaps=leaps, controls=controls,
+                                                  strict_entry=strict_entry, rtol=rtol * VERIFY_FACTOR,
+                                                  atol=atol * VERIFY_FACTOR, changes=changes, points=ref_points)
+    except NoOrbit as exc:
+        ref_outcome = f"reference_failed: {exc}"
+    n = min(len(ref_points), len(section_points))
+    diffs = [float(np.max(np.abs(section.diff(a, b)))) for a, b in zip(section_points[:n], ref_points[:n])]
+    errs = [_relative_error(section, np.asarray(a), np.asarray(b), rtol, atol)
+            for a, b in zip(section_points[:n], ref_points[:n])]
+    first_bad = next((i for i, e in enumerate(errs) if e > 1.0), None)
+    return {
+        "method": "independent re-integration: scipy solve_ivp DOP853 (adaptive, embedded error estimate) "
+                  "with scipy event location",
+        "rtol": rtol, "atol": atol, "reference_rtol": rtol * VERIFY_FACTOR, "reference_atol": atol * VERIFY_FACTOR,
+        "reference_outcome": ref_outcome, "same_outcome": ref_outcome == outcome,
+        "reference_leaps": len(ref_points),
+        "section_point_differences": diffs,
+        "within_tolerance": bool(first_bad is None and ref_outcome == outcome and len(ref_points) == len(section_points)),
+        "first_leap_outside_tolerance": None if first_bad is None else first_bad + 1,
+    }

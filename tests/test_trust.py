@@ -353,3 +353,21 @@ def test_errors_doc_is_current_and_complete(tmp_path):
         for g in desc["guards"].values():
             if g.get("outcome"):
                 assert f"`{g['outcome']}`" in text
+
+
+def test_simulation_accuracy_report_flags_the_fast_spec(fast_dsac):
+    """simulate's accuracy block: within tolerance for the shipped model, flagged (from the
+    first leap) for the spec with the ten-times-too-long step at a tight tolerance."""
+    from climb.planner.accuracy import verify_simulation
+    from climb.planner.poincare import Section, poincare_map
+    reports = {}
+    for label, m in (("shipped", model("dsac")), ("fast", fast_dsac)):
+        p = m.with_params(DSAC_SET)
+        sec = Section(m, "release")
+        tr = poincare_map(m, sec, DSAC_GUESS, p, leaps=3, record=True).trajectory
+        pts = [np.array(sec.from_state(e.x_plus, e.p)).ravel() for e in tr.events if e.guard == "release"]
+        reports[label] = verify_simulation(m, sec, np.array(DSAC_GUESS), p, pts, tr.outcome, 3, rtol=1e-10, atol=1e-12)
+    assert reports["shipped"]["within_tolerance"] and reports["shipped"]["reference_leaps"] == 3
+    assert max(reports["shipped"]["section_point_differences"]) < 1e-9
+    assert not reports["fast"]["within_tolerance"] and reports["fast"]["first_leap_outside_tolerance"] == 1
+    assert max(reports["fast"]["section_point_differences"]) > 10 * max(reports["shipped"]["section_point_differences"])
