@@ -178,7 +178,8 @@ def cmd_run(args):
     from climb.modelgen.spec import model_names
     from climb.planner.model import load_model
     from climb.planner.plots import plot_trajectory
-    from climb.planner.poincare import NoOrbit, find_fixed_point, poincare_map
+    from climb.planner.accuracy import find_verified_fixed_point as find_fixed_point
+    from climb.planner.poincare import NoOrbit, poincare_map
 
     t = time.perf_counter()
     for name in model_names():
@@ -212,10 +213,11 @@ def cmd_run(args):
         eff = "" if orbit.efficiency is None else f"{orbit.efficiency:.3g}"
         rows.append((model_label, pt, f"{orbit.max_abs_multiplier:.4f}", "yes" if orbit.stable else "no",
                      f"{orbit.climb_per_leap * 1e3:.3f}", f"{orbit.flight_time:.4f}", f"{orbit.stance_time:.4f}",
-                     f"{orbit.work:.4g}" if orbit.work else "", eff, fig))
+                     f"{orbit.work:.4g}" if orbit.work else "", eff,
+                     f"{orbit.accuracy['map_difference']:.1e}", fig))
     print("\ngaits at the thesis defaults (Table 3.1, Table 5.1 with psi0 = 30 deg, zeta0_hat = 0.93):")
     head = ("model", "section point", "max|mu|", "stable", "climb/leap [mm]", "flight [s]", "stance [s]",
-            "work [J]", "efficiency", "figure")
+            "work [J]", "efficiency", "map vs solve_ivp", "figure")
     print(" | ".join(head))
     for r in rows:
         print(" | ".join(r))
