@@ -220,6 +220,9 @@ def render_model(spec: Spec) -> dict:
                     for p in spec.parameters],
         phases=[{"name": n, "state": ph.state} for n, ph in phases.items()])
     files[f"{spec.name}_model.h"] = hdr.encode()
+    # the compiled hybrid engine (issue 8): its own CasADi functions and the C99 stepper/map
+    from .engine import render_engine
+    files.update(render_engine(spec.name, builder.functions, desc))
     manifest = {
         "model": spec.name, "spec": f"modelgen/specs/{spec.path.name}", "spec_sha256": spec.sha256,
         "generator": {"modelgen": GENERATOR_VERSION, "sympy": sp.__version__, "casadi": ca.__version__,

@@ -1,0 +1,177 @@
+"""Emit the compiled hybrid engine of a model: <model>_engine.{c,h} and <model>_engine_functions.{c,h}.
+
+The engine is C99 generated from the same hybrid description as model.json (phases,
+guards with direction, resets, sections, outcomes) by the jinja2 templates engine.*.j2.
+The vector fields it needs are CasADi functions composed here from the model's own
+functions (so nothing is re-derived): per phase the augmented right-hand side (state and
+motor power), its Jacobian (the variational equations), all guard values in one call,
+the contact forces, the time scale and the timeout; per guard its Jacobian, reset and
+reset Jacobian; per section the embedding, the extraction and their Jacobians. They go
+into their own CasADi-generated file so that the model's <model>_functions.c is untouched.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+from .emit import _TEMPLATES as TEMPLATES, mark_unused_parameters
+
+ENGINE_VERSION = "1"
+
+# outcomes every engine has besides the model's own (guard outcomes, at-entry outcomes, timeouts)
+GENERIC_OUTCOMES = ["left_friction_cone", "integration_failed", "section_not_reached", "too_many_events",
+                    "invalid_input", "grazing_event"]
+
+
+def _dense(e):
+    return ca.densify(e)
+
+
+def engine_functions(name: str, funcs: dict, desc: dict) -> list:
+    """The CasADi functions the engine calls, in a fixed order."""
+    npar = len(desc["parameters"])
+    p = ca.SX.sym("p", npar)
+    out = []
+    opts = {"cse": True}
+
+    def add(fname, ins, in_names, outs, out_names):
+        out.append(ca.Function(f"{name}_e_{fname}", ins, [_dense(o) for o in outs], in_names, out_names, opts))
+
+    scales = funcs["scales"]
+    for ph in desc["phase_order"]:
+        pd = desc["phases"][ph]
+        nx = len(pd["state"])
+        x = ca.SX.sym("x", nx)
+        rhs = funcs[f"{ph}_rhs"](x, p)
+        parts = [rhs]
+        motor = funcs.get(f"{ph}_motor")
+        if motor is not None:
+            parts.append(ca.sum1(motor(x, p)[1]))
+        nxa = nx + (1 if motor is not None else 0)
+        xa = ca.SX.sym("x", nxa)
+        fa = ca.substitute(ca.vertcat(*parts), x, xa[:nx])
+        add(f"{ph}_f", [xa, p], ["x", "p"], [fa], ["xdot"])
+        add(f"{ph}_jac", [x, p], ["x", "p"], [ca.jacobian(rhs, x)], ["df_dx"])
+        guards = [g for g in sorted(desc["guards"]) if desc["guards"][g]["phase"] == ph]
+        gv = [funcs[f"guard_{g}"](x, p) for g in guards] or [ca.SX.zeros(1)]
+        add(f"{ph}_guards", [x, p], ["x", "p"], [ca.vertcat(*gv)], ["g"])
+        ts = funcs.get(f"{ph}_time_scale")
+        tsv = ts(p) if ts is not None else scales(p)[1]
+        md = funcs.get(f"{ph}_max_duration")
+        mdv = md(p) if md is not None else 200.0 * scales(p)[1]
+        add(f"{ph}_times", [p], ["p"], [ca.vertcat(tsv, mdv)], ["ts_tmax"])
+        cf = funcs.get(f"{ph}_contact_force")
+        if cf is not None:
+            add(f"{ph}_contact", [x, p], ["x", "p"], [cf(x, p)[1]], ["nt"])
+    for g in sorted(desc["guards"]):
+        gd = desc["guards"][g]
+        pd = desc["phases"][gd["phase"]]
+        x = ca.SX.sym("x", len(pd["state"]))
+        add(f"guard_{g}_jac", [x, p], ["x", "p"], [ca.reshape(funcs[f"guard_{g}_jac"](x, p), 1, -1)], ["dg_dx"])
+        if gd["outcome"] is None:
+            add(f"reset_{g}", [x, p], ["x", "p"], [funcs[f"reset_{g}"](x, p)], ["x_plus"])
+            add(f"reset_{g}_jac", [x, p], ["x", "p"], [funcs[f"reset_{g}_jac"](x, p)], ["dR_dx"])
+    for sname in desc["section_order"]:
+        sd = desc["sections"][sname]
+        s = ca.SX.sym("s", len(sd["state"]))
+        x = ca.SX.sym("x", len(desc["phases"][sd["phase"]]["state"]))
+        to = funcs[f"section_{sname}_to_state"](s, p)
+        fr = funcs[f"section_{sname}_from_state"](x, p)
+        add(f"section_{sname}_to", [s, p], ["s", "p"], [to, ca.jacobian(to, s)], ["x", "dx_ds"])
+        add(f"section_{sname}_from", [x, p], ["x", "p"], [fr, ca.jacobian(fr, x)], ["s", "ds_dx"])
+    return out
+
+
+def _c_ident(text: str) -> str:
+    return "".join(ch if ch.isalnum() else "_" for ch in text).upper()
+
+
+def engine_context(name: str, desc: dict, fns: list) -> dict:
+    phases = desc["phase_order"]
+    guards = sorted(desc["guards"])      # model.json's (sorted) order, as planner sees it
+    fsize = {f.name(): f.size1_out(0) for f in fns}
+    outcomes = ["completed"]
+
+    def oc(o):
+        if o not in outcomes:
+            outcomes.append(o)
+        return outcomes.index(o)
+
+    ph_ctx = []
+    for i, ph in enumerate(phases):
+        pd = desc["phases"][ph]
+        nx = len(pd["state"])
+        has_work = f"{ph}_motor" in desc["functions"]
+        gl = [guards.index(g) for g in guards if desc["guards"][g]["phase"] == ph]
+        ph_ctx.append({"name": ph, "NAME": _c_ident(ph), "index": i, "nx": nx, "nxa": nx + int(has_work),
+                       "has_work": has_work, "guards": gl, "ng": len(gl),
+                       "has_contact": f"{ph}_contact_force" in desc["functions"],
+                       "n_contact": fsize.get(f"{name}_e_{ph}_contact", 0),
+                       "clock_index": -1 if pd["clock_index"] is None else pd["clock_index"],
+                       "timeout": oc(pd.get("timeout_outcome") or f"no_event_in_{ph}"),
+                       "state": pd["state"]})
+    g_ctx = []
+    for gi, g in enumerate(guards):
+        gd = desc["guards"][g]
+        local = [gg for gg in guards if desc["guards"][gg]["phase"] == gd["phase"]].index(g)
+        g_ctx.append({"name": g, "NAME": _c_ident(g), "index": gi, "phase": phases.index(gd["phase"]),
+                      "local": local, "direction": int(gd["direction"]),
+                      "next": -1 if gd["next"] is None else phases.index(gd["next"]),
+                      "outcome": -1 if gd["outcome"] is None else oc(gd["outcome"]),
+                      "at_entry": -1 if not gd.get("at_entry") else oc(gd["at_entry"]),
+                      "section_only": gd["next"] is not None and gd["next"] == gd["phase"],
+                      "has_reset": gd["outcome"] is None})
+    for o in GENERIC_OUTCOMES:
+        oc(o)
+    clock = desc.get("clock")
+    s_ctx = []
+    for si, sname in enumerate(desc["section_order"]):
+        sd = desc["sections"][sname]
+        ai = -1
+        if clock and clock["name"] in sd["state"]:
+            ai = sd["state"].index(clock["name"])
+        s_ctx.append({"name": sname, "NAME": _c_ident(sname), "index": si, "guard": guards.index(sd["guard"]),
+                      "phase": phases.index(sd["phase"]), "ns": len(sd["state"]), "angle_index": ai,
+                      "state": sd["state"]})
+    nx_max = max(p["nx"] for p in ph_ctx)
+    return {
+        "name": name, "NAME": name.upper(), "version": ENGINE_VERSION,
+        "np": len(desc["parameters"]), "params": [p["name"] for p in desc["parameters"]],
+        "defaults": [repr(float(p["default"])) for p in desc["parameters"]],
+        "phases": ph_ctx, "guards": g_ctx, "sections": s_ctx,
+        "outcomes": [{"name": o, "NAME": _c_ident(o), "index": k} for k, o in enumerate(outcomes)],
+        "nx_max": nx_max, "nxa_max": max(p["nxa"] for p in ph_ctx),
+        "ng_max": max([p["ng"] for p in ph_ctx] + [1]),
+        "ns_max": max([s["ns"] for s in s_ctx] + [1]),
+        "nt_max": max([p["n_contact"] for p in ph_ctx] + [2]),
+        "period": repr(float(clock["period"])) if clock else "0.0",
+        "sz_arg": max([f.sz_arg() for f in fns] + [2]), "sz_res": max([f.sz_res() for f in fns] + [2]),
+        "sz_iw": max(f.sz_iw() for f in fns) + 1, "sz_w": max(f.sz_w() for f in fns) + 1,
+        "fn_names": [f.name() for f in fns],
+    }
+
+
+def render_engine(name: str, funcs: dict, desc: dict) -> dict:
+    """{relative path: bytes} of the engine files of one model."""
+    fns = engine_functions(name, funcs, desc)
+    files = {}
+    cname = f"{name}_engine_functions"
+    with tempfile.TemporaryDirectory() as tmp:
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            cg = ca.CodeGenerator(cname + ".c", {"with_header": True})
+            for f in fns:
+                cg.add(f)
+            cg.generate()
+            files[cname + ".c"] = mark_unused_parameters(Path(cname + ".c").read_text()).encode()
+            files[cname + ".h"] = Path(cname + ".h").read_bytes()
+        finally:
+            os.chdir(cwd)
+    ctx = engine_context(name, desc, fns)
+    files[f"{name}_engine.h"] = TEMPLATES.get_template("engine.h.j2").render(**ctx).encode()
+    files[f"{name}_engine.c"] = TEMPLATES.get_template("engine.c.j2").render(**ctx).encode()
+    return files

@@ -1,0 +1,316 @@
+"""The compiled hybrid engine of a model, from Python (ctypes).
+
+`climb derive` emits generated/<model>/<model>_engine.c (C99, see modelgen/templates/engine.c.j2)
+next to the CasADi functions it calls. On first use it is compiled with the system C
+compiler (cc -O2, or $CC) into a shared library in a cache keyed by the hash of the
+generated sources and the flags ($CLIMB_CACHE, else ~/.cache/climb); the library is
+written under a temporary name and renamed into place, so a concurrent build never
+loads a half-written file. `load_engine(model)` returns None, with one line on stderr,
+when no compiler is present or the build fails; callers then use the CasADi path.
+
+ctypes releases the GIL during each call, so batch_map splits its points over threads
+(one workspace each: the C code has no global mutable state) and uses every core.
+"""
+from __future__ import annotations
+
+import ctypes as C
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from .model import Model, ModelError
+
+CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared"]
+_DP = C.POINTER(C.c_double)
+_IP = C.POINTER(C.c_int)
+
+
+class Options(C.Structure):
+    _fields_ = [("rtol", C.c_double), ("atol", C.c_double), ("friction", C.c_double),
+                ("strict_entry", C.c_int), ("max_steps", C.c_long)]
+
+
+def cache_dir() -> Path:
+    env = os.environ.get("CLIMB_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "climb"
+
+
+def _compiler():
+    cc = os.environ.get("CC")
+    if cc:
+        return shutil.which(cc) or (cc if os.path.exists(cc) else None)
+    return shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+
+
+def engine_sources(model: Model):
+    name = model.name
+    files = [model.path / f"{name}_engine.c", model.path / f"{name}_engine.h",
+             model.path / f"{name}_engine_functions.c", model.path / f"{name}_engine_functions.h"]
+    return files if all(f.exists() for f in files) else None
+
+
+_WARNED: set = set()
+_LOCK = threading.Lock()
+_ENGINES: dict = {}
+
+
+def _warn(key, msg):
+    if key not in _WARNED:
+        _WARNED.add(key)
+        print(f"climb: {msg}", file=sys.stderr)
+
+
+def build_library(model: Model) -> Path | None:
+    """Path of the compiled engine of `model` (building it if needed), or None with a warning."""
+    src = engine_sources(model)
+    if src is None:
+        _warn(("src", str(model.path)), f"model {model.name} has no engine sources in {model.path} "
+              "(rerun climb derive); using the CasADi engine")
+        return None
+    cc = _compiler()
+    if cc is None:
+        _warn("cc", "no C compiler found (cc, gcc, clang or $CC): using the slower CasADi engine")
+        return None
+    h = hashlib.sha256()
+    for f in src:
+        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    h.update(" ".join([cc] + CFLAGS).encode())
+    key = h.hexdigest()[:24]
+    out_dir = cache_dir()
+    lib = out_dir / f"{model.name}_engine_{key}.so"
+    if lib.exists():
+        return lib
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{model.name}_engine_", suffix=".so", dir=out_dir)
+        os.close(fd)
+        cmd = [cc, *CFLAGS, "-o", tmp, str(src[0]), str(src[2]), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            os.unlink(tmp)
+            first = (proc.stderr.strip().splitlines() or ["?"])[0]
+            _warn(("build", key), f"building the compiled engine of {model.name} failed ({first}); "
+                  "using the CasADi engine")
+            return None
+        os.replace(tmp, lib)          # atomic: a concurrent reader sees the old name or the whole file
+    except OSError as exc:
+        _warn(("os", key), f"cannot build the compiled engine of {model.name} in {out_dir} ({exc}); "
+              "using the CasADi engine")
+        return None
+    return lib
+
+
+class CompiledEngine:
+    """ctypes front end of one model's generated engine."""
+
+    def __init__(self, model: Model, lib_path: Path):
+        self.model = model
+        self.lib_path = lib_path
+        self.lib = lib = C.CDLL(str(lib_path))
+        n = model.name
+        self.name = n
+        self.np = len(model.param_names)
+        self.phases = list(model.desc["phase_order"])
+        self.guards = list(model.desc["guards"])
+        self.sections = list(model.desc["section_order"])
+        lib_ws = getattr(lib, f"{n}_workspace_size")
+        lib_ws.restype = C.c_long
+        self.ws_size = int(lib_ws())
+        noc = getattr(lib, f"{n}_outcome_count")
+        noc.restype = C.c_int
+        names = (C.c_char_p * int(noc())).in_dll(lib, f"{n}_outcome_names")
+        self.outcomes = [s.decode() for s in names]
+        self.nx = [len(model.desc["phases"][ph]["state"]) for ph in self.phases]
+        self.nx_max = max(self.nx)
+        f = self._f = {}
+        f["default_options"] = getattr(lib, f"{n}_default_options")
+        f["simulate"] = getattr(lib, f"{n}_simulate")
+        f["simulate"].argtypes = [C.c_void_p, C.POINTER(Options), C.c_int, _DP, _DP, C.c_int, C.c_int, C.c_int,
+                                  C.c_int, _DP, C.c_int, _DP]
+        f["simulate"].restype = C.c_int
+        if self.sections:
+            f["map"] = getattr(lib, f"{n}_map")
+            f["map"].argtypes = [C.c_void_p, C.POINTER(Options), C.c_int, _DP, _DP, _DP, C.c_int, C.c_int, _DP, _DP]
+            f["map"].restype = C.c_int
+            f["batch"] = getattr(lib, f"{n}_batch_map")
+            f["batch"].argtypes = [C.c_void_p, C.POINTER(Options), C.c_int, C.c_long, _DP, _DP, C.c_int, _DP, _IP]
+            f["batch"].restype = None
+        f["event_get"] = getattr(lib, f"{n}_event_get")
+        f["event_get"].argtypes = [C.c_void_p, C.c_int, _DP, _IP, _DP, _DP]
+        f["event_count"] = getattr(lib, f"{n}_event_count")
+        f["event_count"].argtypes = [C.c_void_p]
+        f["final_state"] = getattr(lib, f"{n}_final_state")
+        f["final_state"].argtypes = [C.c_void_p, _DP, _DP]
+        f["counters"] = getattr(lib, f"{n}_counters")
+        f["counters"].argtypes = [C.c_void_p, C.POINTER(C.c_long)]
+        self._local = threading.local()
+        self._options: dict = {}
+        self.event_log = 64
+
+    # -- helpers -------------------------------------------------------------------
+    def workspace(self):
+        ws = getattr(self._local, "ws", None)
+        if ws is None:
+            ws = self._local.ws = C.create_string_buffer(self.ws_size)
+        return ws
+
+    def options(self, strict_entry=True, friction=None, rtol=None, atol=None):
+        key = (bool(strict_entry), friction, rtol, atol)
+        o = self._options.get(key)
+        if o is None:
+            o = self._options[key] = self._make_options(*key)
+        return o
+
+    def _make_options(self, strict_entry, friction, rtol, atol):
+        o = Options()
+        self._f["default_options"](C.byref(o))
+        o.strict_entry = 1 if strict_entry else 0
+        if friction is not None:
+            o.friction = float(friction)
+        if rtol is not None:
+            o.rtol = float(rtol)
+        if atol is not None:
+            o.atol = float(atol)
+        return o
+
+    def section_index(self, section_name):
+        try:
+            return self.sections.index(section_name)
+        except ValueError:
+            raise ModelError(f"model {self.name} has no section '{section_name}' "
+                             f"(valid: {', '.join(self.sections)})") from None
+
+    def outcome_name(self, code):
+        return self.outcomes[code]
+
+    @staticmethod
+    def _ptr(a):
+        return a.ctypes.data_as(_DP)
+
+    def events(self, ws=None):
+        """The logged events of the last call on this thread's workspace, as dicts."""
+        ws = ws or self.workspace()
+        n = self._f["event_count"](ws)
+        out = []
+        tw = np.zeros(2)
+        ids = np.zeros(4, dtype=np.intc)
+        xm = np.zeros(self.nx_max)
+        xp = np.zeros(self.nx_max)
+        for i in range(min(n, self.event_log)):
+            self._f["event_get"](ws, i, self._ptr(tw), ids.ctypes.data_as(_IP), self._ptr(xm), self._ptr(xp))
+            ph, nxt = int(ids[1]), int(ids[2])
+            out.append({"t": float(tw[0]), "work": float(tw[1]),
+                        "guard": self.guards[ids[0]] if ids[0] >= 0 else None,
+                        "phase": self.phases[ph], "next_phase": self.phases[nxt] if nxt >= 0 else None,
+                        "outcome": self.outcomes[ids[3]],
+                        "x_minus": xm[:self.nx[ph]].copy(),
+                        "x_plus": xp[:self.nx[nxt]].copy() if nxt >= 0 else None})
+        return out, n
+
+    def counters(self, ws=None):
+        ws = ws or self.workspace()
+        c3 = (C.c_long * 3)()
+        self._f["counters"](ws, c3)
+        return {"rhs": c3[0], "steps": c3[1], "rejected": c3[2]}
+
+    # -- calls ------------------------------------------------------------------------
+    def map(self, section_name, s, p_start, P=None, leaps=1, monodromy=False, strict_entry=True,
+            friction=None, rtol=None, atol=None):
+        """(image, outcome, monodromy or None) of `leaps` section maps; P: rows of per-leap parameters."""
+        si = self.section_index(section_name)
+        ns = len(self.model.desc["sections"][section_name]["state"])
+        s = np.ascontiguousarray(s, dtype=float).ravel()
+        if s.shape != (ns,):
+            raise ModelError(f"section {section_name} points have {ns} values, got {s.size}")
+        p_start = np.ascontiguousarray(p_start, dtype=float).ravel()
+        P = p_start[None, :] if P is None else np.ascontiguousarray(np.atleast_2d(P), dtype=float)
+        out = np.zeros(ns)
+        mono = np.zeros(ns * ns) if monodromy else None
+        o = self.options(strict_entry, friction, rtol, atol)
+        rc = self._f["map"](self.workspace(), C.byref(o), si, self._ptr(s), self._ptr(p_start), self._ptr(P),
+                            P.shape[0], int(leaps), self._ptr(out), self._ptr(mono) if monodromy else None)
+        return out, self.outcomes[rc], (mono.reshape(ns, ns, order="F") if monodromy else None)
+
+    def simulate(self, phase, x0, P, stop_guard=None, stops=1, max_events=0, strict_entry=True, friction=None,
+                 J0=None, rtol=None, atol=None):
+        """(outcome, final phase, final time, final state, J_out or None) from state x0 of `phase`."""
+        ph = self.phases.index(phase)
+        x0 = np.ascontiguousarray(x0, dtype=float).ravel()
+        P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
+        gi = -1 if stop_guard is None else self.guards.index(stop_guard)
+        o = self.options(strict_entry, friction, rtol, atol)
+        ns = 0
+        Jp = Jo = None
+        if J0 is not None:
+            J0 = np.asfortranarray(J0, dtype=float)
+            ns = J0.shape[1]
+            Jo = np.zeros((self.nx_max, ns), order="F")
+            Jp, Jo_p = J0.ctypes.data_as(_DP), Jo.ctypes.data_as(_DP)
+        else:
+            Jo_p = None
+        ws = self.workspace()
+        rc = self._f["simulate"](ws, C.byref(o), ph, self._ptr(x0), self._ptr(P), P.shape[0], gi, int(stops),
+                                 int(max_events), Jp, ns, Jo_p)
+        t = C.c_double()
+        x = np.zeros(self.nx_max)
+        fph = self._f["final_state"](ws, C.byref(t), self._ptr(x))
+        J = None
+        if J0 is not None:
+            nxf = self.nx[fph]
+            J = np.asarray(Jo).ravel(order="F")[:nxf * ns].reshape(nxf, ns, order="F")
+        return self.outcomes[rc], self.phases[fph], t.value, x[:self.nx[fph]].copy(), J
+
+    def batch_map(self, section_name, S, P, leaps=1, strict_entry=True, threads=None, rtol=None, atol=None):
+        """Map each row of S with the parameters of the same row of P; (images, outcomes)."""
+        si = self.section_index(section_name)
+        S = np.ascontiguousarray(S, dtype=float)
+        P = np.ascontiguousarray(P, dtype=float)
+        n, ns = S.shape
+        if P.shape != (n, self.np):
+            raise ModelError(f"batch_map needs one parameter row ({self.np} values) per point")
+        out = np.full((n, ns), np.nan)
+        codes = np.zeros(n, dtype=np.intc)
+        o = self.options(strict_entry, None, rtol, atol)
+        if threads is None:
+            threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        threads = max(1, min(int(threads), n // 8 or 1))
+
+        def run(lo, hi):
+            ws = self.workspace()
+            self._f["batch"](ws, C.byref(o), si, hi - lo, self._ptr(S[lo:hi]), self._ptr(P[lo:hi]), int(leaps),
+                             self._ptr(out[lo:hi]), codes[lo:hi].ctypes.data_as(_IP))
+
+        if threads == 1:
+            run(0, n)
+        else:
+            bounds = np.linspace(0, n, threads + 1).astype(int)
+            with ThreadPoolExecutor(threads) as pool:
+                list(pool.map(lambda k: run(bounds[k], bounds[k + 1]), range(threads)))
+        return out, [self.outcomes[c] for c in codes]
+
+
+def load_engine(model: Model) -> CompiledEngine | None:
+    """The compiled engine of `model`, built on first use; None (one warning line) when unavailable."""
+    if os.environ.get("CLIMB_ENGINE", "").lower() == "casadi":
+        return None
+    key = (str(model.path), id(model.functions))
+    with _LOCK:
+        if key in _ENGINES:
+            return _ENGINES[key]
+        lib = build_library(model)
+        eng = None
+        if lib is not None:
+            try:
+                eng = CompiledEngine(model, lib)
+            except (OSError, AttributeError) as exc:
+                _warn(("load", str(lib)), f"cannot load the compiled engine {lib} ({exc}); using the CasADi engine")
+        _ENGINES[key] = eng
+        return eng
