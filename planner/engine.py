@@ -29,6 +29,7 @@ import numpy as np
 from .model import Model, ModelError
 
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared"]
+EVENT_LOG = 1024          # events kept per call in the Python build (the firmware default is 64)
 _DP = C.POINTER(C.c_double)
 _IP = C.POINTER(C.c_int)
 
@@ -82,7 +83,8 @@ def build_library(model: Model) -> Path | None:
     h = hashlib.sha256()
     for f in src:
         h.update(f.name.encode() + b"\0" + f.read_bytes())
-    h.update(" ".join([cc] + CFLAGS).encode())
+    flags = CFLAGS + [f"-D{model.name.upper()}_EVENT_LOG={EVENT_LOG}"]
+    h.update(" ".join([cc] + flags).encode())
     key = h.hexdigest()[:24]
     out_dir = cache_dir()
     lib = out_dir / f"{model.name}_engine_{key}.so"
@@ -92,7 +94,7 @@ def build_library(model: Model) -> Path | None:
         out_dir.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{model.name}_engine_", suffix=".so", dir=out_dir)
         os.close(fd)
-        cmd = [cc, *CFLAGS, "-o", tmp, str(src[0]), str(src[2]), "-lm"]
+        cmd = [cc, *flags, "-o", tmp, str(src[0]), str(src[2]), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             os.unlink(tmp)
@@ -153,7 +155,7 @@ class CompiledEngine:
         f["counters"].argtypes = [C.c_void_p, C.POINTER(C.c_long)]
         self._local = threading.local()
         self._options: dict = {}
-        self.event_log = 64
+        self.event_log = EVENT_LOG
 
     # -- helpers -------------------------------------------------------------------
     def workspace(self):

@@ -17,8 +17,8 @@ import casadi as ca
 import numpy as np
 from scipy import optimize
 
-from .hybrid import Simulator, Trajectory
-from .integrate import phase_flow
+from .hybrid import Event, Simulator, Trajectory
+from .integrate import check_mass_matrix, phase_flow
 from .model import Model, ModelError
 from .progress import Progress
 
@@ -103,9 +103,19 @@ class MapResult:
 
 
 def poincare_map(model, section: Section, s, p, leaps=1, controls=None, sim=None, record=False, friction=None,
-                 strict_entry=True, changes=None):
+                 strict_entry=True, changes=None, engine="auto"):
     """Iterate the section map `leaps` times from section point s (see _schedule for
-    per-leap controls and parameter changes)."""
+    per-leap controls and parameter changes).
+
+    engine: "auto" runs the compiled engine when it is available (planner.engine) and `sim`
+    is not a cvodes Simulator, else the CasADi Simulator; "casadi" forces the latter."""
+    if sim is not None:
+        strict_entry = sim.strict_entry
+    eng = _compiled(model, sim, engine)
+    if eng is not None:
+        res = _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_entry, friction, record)
+        if res is not None:
+            return res
     sim = sim or Simulator(model, strict_entry=strict_entry)
     sched = _schedule(model, p, controls, changes)
     # the section point of leap 0 belongs to the last control of the cycle
@@ -116,6 +126,92 @@ def poincare_map(model, section: Section, s, p, leaps=1, controls=None, sim=None
     if not tr.ok:
         return MapResult(np.full(len(section.state_names), np.nan), tr, False, tr.outcome, tr.message)
     last = tr.events[-1]
+    s1 = section.wrap(np.array(section.from_state(last.x_plus, last.p)).ravel())
+    return MapResult(s1, tr, True, "completed", "")
+
+
+# -- the compiled engine (planner.engine) behind poincare_map and find_fixed_point ---------------
+def _compiled(model, sim=None, engine="auto"):
+    if engine == "casadi" or (sim is not None and sim.method != "rk"):
+        return None
+    from .batch import compiled_engine
+    return compiled_engine(model)
+
+
+class CompiledTrajectory:
+    """A Trajectory whose events come from the compiled engine; the sampled segments (for
+    plots) are computed on first access by the CasADi Simulator over the same leaps."""
+
+    def __init__(self, events, outcome, message, t_end, resample=None):
+        self.events, self.outcome, self.message, self.t_end = events, outcome, message, t_end
+        self._resample = resample
+        self._segments = None if resample is not None else []
+
+    @property
+    def ok(self):
+        return self.outcome == "completed"
+
+    @property
+    def segments(self):
+        if self._segments is None:
+            self._segments = self._resample().segments
+        return self._segments
+
+
+_MASS_CHECKED: dict = {}
+
+
+def _check_mass_once(model, phase, x, p):
+    """check_mass_matrix at the first state met with each parameter vector (the singular
+    cases are parameter choices: zero masses and inertias)."""
+    key = (id(model.functions), phase, np.asarray(p, float).tobytes())
+    if key not in _MASS_CHECKED:
+        check_mass_matrix(model, phase, x, p)
+        if len(_MASS_CHECKED) > 4096:
+            _MASS_CHECKED.clear()
+        _MASS_CHECKED[key] = True
+
+
+def _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_entry, friction, record):
+    sched = _schedule(model, p, controls, changes)
+    p_start = sched(-1) if controls else sched(0)
+    rows = np.array([sched(i) for i in range(max(int(leaps), 1))])
+    x0 = np.array(section.to_state(s, p_start)).ravel()
+    nx0 = len(model.desc["phases"][section.phase]["state"])
+    if x0.shape != (nx0,) or not np.all(np.isfinite(x0)):
+        raise ModelError(f"initial state for phase {section.phase} must be {nx0} finite numbers")
+    _check_mass_once(model, section.phase, x0, rows[0])
+    outcome, phase, t_end, _x, _J = eng.simulate(section.phase, x0, rows, stop_guard=section.guard, stops=leaps,
+                                                 strict_entry=strict_entry, friction=friction)
+    evs, n = eng.events()
+    if n > len(evs):
+        return None          # more events than the log keeps: the CasADi path records them all
+    events, count = [], 0
+    guards = model.desc["guards"]
+    for e in evs:
+        pe = rows[min(count, len(rows) - 1)]
+        name = e["guard"]
+        if e["outcome"] != "completed" and not (name and guards[name]["outcome"] == e["outcome"]):
+            name = e["outcome"]          # at-entry, friction and timeout outcomes are named by the outcome
+        events.append(Event(e["t"], name, e["phase"], e["next_phase"], e["x_minus"], e["x_plus"], pe, e["work"]))
+        if e["guard"] == section.guard and e["outcome"] == "completed":
+            count += 1
+    if outcome == "completed":
+        message = ""
+    elif outcome == "section_not_reached":
+        message = f"guard {section.guard} was not reached in {20 * max(leaps, 1) + 20} events"
+    else:
+        message = Simulator._outcome_message(outcome, phase, t_end)
+    resample = None
+    if record:
+        def resample():
+            return poincare_map(model, section, s, p, leaps=leaps, controls=controls, record=True,
+                                friction=friction, strict_entry=strict_entry, changes=changes,
+                                engine="casadi").trajectory
+    tr = CompiledTrajectory(events, outcome, message, t_end, resample)
+    if outcome != "completed":
+        return MapResult(np.full(len(section.state_names), np.nan), tr, False, outcome, message)
+    last = events[-1]
     s1 = section.wrap(np.array(section.from_state(last.x_plus, last.p)).ravel())
     return MapResult(s1, tr, True, "completed", "")
 
