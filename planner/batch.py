@@ -50,10 +50,16 @@ def _casadi_batch(model, section, S, P, leaps, strict_entry, progress):
         if not (np.all(np.isfinite(S[i])) and np.all(np.isfinite(P[i]))):
             outcomes.append("invalid_input")
         else:
-            r = poincare_map(model, section, S[i], P[i], leaps=leaps, sim=sim)
-            outcomes.append(r.outcome)
-            if r.ok:
-                images[i] = r.s
+            try:
+                r = poincare_map(model, section, S[i], P[i], leaps=leaps, sim=sim, engine="casadi")
+            except ModelError:
+                # a point with no state on the section (e.g. above the SLIP's energy level):
+                # the same outcome as the compiled engine's
+                outcomes.append("invalid_input")
+            else:
+                outcomes.append(r.outcome)
+                if r.ok:
+                    images[i] = r.s
         if progress is not None:
             progress.step()
     return images, outcomes

@@ -401,7 +401,54 @@ def find_fixed_point(model, section_name, p, period=1, guesses=None, controls=No
     raise NoOrbit(f"no period-{period} orbit of {model.name} on section {section_name}: {reason}")
 
 
+def _compiled_newton(eng, model, section, sim, s0, p, period, controls, tol, max_iterations):
+    """Newton on the compiled section map with its exact monodromy: (point, monodromy) or None."""
+    sched = _schedule(model, p, controls)
+    p_start = sched(-1) if controls else sched(0)
+    rows = np.array([sched(i) for i in range(period)])
+    ns = len(section.state_names)
+
+    def residual(z):
+        s1, oc, M = eng.map(section.name, z, p_start, rows, leaps=period, monodromy=True,
+                            strict_entry=sim.strict_entry)
+        if oc != "completed":
+            return None, np.inf, None
+        r = section.diff(s1, z)
+        return r, float(np.max(np.abs(r))), M
+
+    z = section.wrap(s0)
+    r, nr, M = residual(z)
+    for _ in range(max_iterations):
+        if not np.isfinite(nr):
+            return None
+        if nr <= tol:
+            return z, M
+        try:
+            step = np.linalg.solve(M - np.eye(ns), -r)
+        except np.linalg.LinAlgError:
+            return None
+        lam = 1.0
+        while lam > 1e-4:
+            zt = section.wrap(z + lam * step)
+            rt, nt, Mt = residual(zt)
+            if nt < nr:
+                break
+            lam *= 0.5
+        else:
+            return None
+        z, r, nr, M = zt, rt, nt, Mt
+    return (z, M) if nr <= tol else None
+
+
 def _shoot_from(model, section, sim, s0, p, period, controls, tol, max_iterations):
+    eng = _compiled(model, sim)
+    if eng is not None:
+        found = _compiled_newton(eng, model, section, sim, s0, p, period, controls, tol, max_iterations)
+        if found is not None:
+            try:
+                return orbit_at(model, section, found[0], p, period, controls, sim, monodromy_matrix=found[1])
+            except NoOrbit:
+                pass         # the shooting below has other solvers and its own checks
     r0 = poincare_map(model, section, s0, p, leaps=period, controls=controls, sim=sim)
     if not r0.ok:
         raise NoOrbit(r0.message)
