@@ -1,19 +1,30 @@
-"""`climb bench`: this toolchain against the plain scipy code a Python user would write.
+"""`climb bench`: this toolchain against the plain scipy code a careful Python user writes.
 
-The baseline is measured in the same run: the DSAC equations lambdified by sympy
-(numpy), scipy's solve_ivp (DOP853) with terminal, directed events for impact and
-release, and the same plastic impact and flip. Both compute one release-to-release
-Poincare map from the same section point; the ratio is baseline time over ours.
+Everything is measured in the same run, on the same section point (the DSAC's stable
+period-1 orbit, I1 = 1e-3, omega = 10, section release), so only ratios are meaningful
+(the absolute times depend on the machine and on what else runs on it).
+
+The baseline (`careful_scipy_dsac`): the DSAC equations from the same sympy derivation,
+one right-hand side per phase with the accelerations solved symbolically (flight: M qdd = -h;
+stance: the KKT system with the pin constraint, whose multiplier is the release guard),
+lambdified with common-subexpression elimination into scalar `math` code; scipy's solve_ivp
+(DOP853) with terminal, directed events (impact, release); the plastic impact with the
+flip; the clock wrapped. It runs at the compiled engine's tolerances (rtol 1e-11,
+atol 1e-12); `map_agreement` is the largest difference of the two images.
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
+RTOL, ATOL = 1e-11, 1e-12
+CASE = {"I1": 1e-3, "omega": 10.0}
 
-def _scipy_dsac(p_vec):
-    """A hand-rolled scipy implementation of the DSAC map (the baseline)."""
+
+def careful_scipy_dsac(p_vec, rtol=RTOL, atol=ATOL):
+    """The release-to-release map of the DSAC as a careful scipy user writes it."""
     import sympy as sp
     from scipy.integrate import solve_ivp
 
@@ -22,84 +33,124 @@ def _scipy_dsac(p_vec):
 
     spec = load_spec(spec_path("dsac"))
     phases, resets = derive(spec)
-    fl = phases["flight"]
+    fl, st = phases["flight"], phases["stance"]
     names = spec.param_names
     psyms = [sp.Symbol(n, real=True) for n in names]
     state = [sp.Symbol(n, real=True) for n in fl.state]
-    subs = fl.prescribed_subs
-    M = sp.lambdify([state, psyms], fl.M.xreplace(subs), "numpy")
-    h = sp.lambdify([state, psyms], fl.h.xreplace(subs), "numpy")
-    reset = sp.lambdify([state, psyms], resets["impact"].state_map.xreplace(subs), "numpy")
-    p = list(p_vec)
+    p = [float(v) for v in p_vec]
     omega = p[names.index("omega")]
     d = p[names.index("d_wall")]
 
-    def flight(t, z):
-        qd = z[3:6]
-        qdd = np.linalg.solve(np.array(M(z, p), float), -np.array(h(z, p), float).ravel())
-        return np.r_[qd, qdd, omega]
+    def phase_rhs(ph, with_pin):
+        subs = ph.prescribed_subs
+        M, h = ph.M.xreplace(subs), ph.h.xreplace(subs)
+        n = ph.n
+        if with_pin:
+            pin = ph.contacts[0]
+            A, b = pin.A.xreplace(subs), pin.bias.xreplace(subs)
+            K = sp.BlockMatrix([[M, A.T], [A, sp.zeros(2, 2)]]).as_explicit()
+            sol = K.LUsolve(sp.Matrix.vstack(-h, -b))
+            qdd, lam_n = sol[:n, 0], sol[n, 0]       # normal (1, 0): lambda_n = lambda_x
+        else:
+            qdd, lam_n = M.LUsolve(-h), None
+        xdot = list(ph.qd) + list(qdd) + [sp.Symbol("omega", real=True)]
+        xdot = [sp.sympify(e).xreplace({sp.Symbol(q.name, real=True): q for q in ph.qd}) for e in xdot]
+        f = sp.lambdify([state, psyms], xdot, modules="math", cse=True)
+        g = sp.lambdify([state, psyms], lam_n, modules="math", cse=True) if with_pin else None
+        return f, g
 
-    def stance_acc(z):
-        Mm = np.array(M(z, p), float)
-        hh = np.array(h(z, p), float).ravel()
-        A = np.array([[1.0, 0, 0], [0, 1.0, 0]])
-        K = np.block([[Mm, A.T], [A, np.zeros((2, 2))]])
-        sol = np.linalg.solve(K, np.r_[-hh, 0.0, 0.0])
-        return sol[:3], sol[3:]
+    f_flight, _ = phase_rhs(fl, False)
+    f_stance, g_release = phase_rhs(st, True)
+    reset = sp.lambdify([state, psyms], list(resets["impact"].state_map.xreplace(fl.prescribed_subs)),
+                        modules="math", cse=True)
+
+    def flight(t, z):
+        return f_flight(z, p)
 
     def stance(t, z):
-        qdd, _ = stance_acc(z)
-        return np.r_[z[3:6], qdd, omega]
+        return f_stance(z, p)
 
     def impact(t, z):
         return z[0] - d
     impact.terminal, impact.direction = True, 1
 
     def release(t, z):
-        return stance_acc(z)[1][0]
+        return g_release(z, p)
     release.terminal, release.direction = True, 1
 
-    tol = dict(rtol=1e-11, atol=1e-12, method="DOP853")
+    opts = dict(rtol=rtol, atol=atol, method="DOP853")
+    T = 60.0 / omega
 
     def poincare(s):
-        z = np.array([-d, 0.0, s[0], 0.0, 0.0, s[1], s[2]])
-        r1 = solve_ivp(flight, (0, 60 / omega), z, events=impact, **tol)
-        zm = r1.y_events[0][0]
-        zp = np.array(reset(zm, p), float).ravel()
-        zp[6] = np.mod(zp[6], 2 * np.pi)
-        r2 = solve_ivp(stance, (0, 60 / omega), zp, events=release, **tol)
+        z = [-d, 0.0, s[0], 0.0, 0.0, s[1], s[2]]
+        r1 = solve_ivp(flight, (0, T), z, events=impact, **opts)
+        zp = [float(v) for v in reset(r1.y_events[0][0], p)]
+        zp[6] = math.fmod(zp[6], 2 * math.pi) % (2 * math.pi)
+        r2 = solve_ivp(stance, (0, T), zp, events=release, **opts)
         zr = r2.y_events[0][0]
         return np.array([zr[2], zr[5], np.mod(zr[6], 2 * np.pi)])
 
     return poincare
 
 
+def _best_of(fn, repeats, rounds=3):
+    """Per-call time of fn: the best of `rounds` rounds of `repeats` calls (the least disturbed)."""
+    best = math.inf
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / repeats)
+    return best
+
+
 def run_bench(repeats=20):
+    from climb.planner.batch import batch_map, compiled_engine
     from climb.planner.model import load_model
     from climb.planner.poincare import Section, find_fixed_point, poincare_map
 
     m = load_model("dsac")
-    p = m.with_params({"I1": 1e-3, "omega": 10.0})
+    p = m.with_params(CASE)
     orbit = find_fixed_point(m, "release", p)
-    s = orbit.points[0]
+    s = np.array(orbit.points[0])
     sec = Section(m, "release")
-    poincare_map(m, sec, s, p)  # warm-up
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        ours = poincare_map(m, sec, s, p).s
-    t_ours = (time.perf_counter() - t0) / repeats
-    scipy_map = _scipy_dsac(p)
-    scipy_map(s)
-    t0 = time.perf_counter()
-    for _ in range(max(3, repeats // 4)):
-        theirs = scipy_map(s)
-    t_scipy = (time.perf_counter() - t0) / max(3, repeats // 4)
-    find_fixed_point(m, "release", p, guesses=[s])
-    t0 = time.perf_counter()
-    n_fp = max(3, repeats // 4)
-    for _ in range(n_fp):
-        find_fixed_point(m, "release", p, guesses=[s + 1e-3], warmup=0)
-    t_fp = (time.perf_counter() - t0) / n_fp
-    return {"map_speedup_vs_scipy": t_scipy / t_ours, "map_us": t_ours * 1e6, "scipy_map_us": t_scipy * 1e6,
-            "fixed_point_ms": t_fp * 1e3, "map_agreement": float(np.max(np.abs(ours - theirs))),
-            "case": "dsac, I1=1e-3, omega=10, section release"}
+    eng = compiled_engine(m)
+    out = {"case": "dsac, I1=1e-3, omega=10, section release",
+           "engine": "compiled" if eng is not None else "casadi",
+           "tolerances": {"rtol": RTOL, "atol": ATOL}}
+
+    ours = poincare_map(m, sec, s, p).s
+    out["map_us"] = _best_of(lambda: poincare_map(m, sec, s, p), repeats * 10) * 1e6
+    out["casadi_map_us"] = _best_of(lambda: poincare_map(m, sec, s, p, engine="casadi"), max(3, repeats // 4)) * 1e6
+
+    scipy_map = careful_scipy_dsac(p)
+    theirs = scipy_map(s)
+    out["scipy_map_us"] = _best_of(lambda: scipy_map(s), max(3, repeats // 4)) * 1e6
+    out["map_agreement"] = float(np.max(np.abs(sec.diff(ours, theirs))))
+
+    fp = lambda: find_fixed_point(m, "release", p, guesses=[s + 1e-3], warmup=0)  # noqa: E731
+    fp()
+    out["fixed_point_ms"] = _best_of(fp, max(3, repeats // 4)) * 1e3
+
+    if eng is not None:
+        one, _oc, _ = eng.map("release", s, p)
+        out["compiled_map_us"] = _best_of(lambda: eng.map("release", s, p), repeats * 20) * 1e6
+        out["compiled_agreement_with_default"] = float(np.max(np.abs(sec.diff(one, ours))))
+        n = 4000
+        rng = np.random.default_rng(0)
+        S = s + 1e-3 * rng.standard_normal((n, 3))
+        P = np.tile(p, (n, 1))
+        t1 = _best_of(lambda: eng.batch_map("release", S, P, threads=1), 1)
+        tn = _best_of(lambda: batch_map(m, sec, S, P), 1)
+        out["batch_map_us_one_core"] = t1 / n * 1e6
+        out["batch_maps_per_s"] = n / tn
+        out["batch_speedup_vs_one_core"] = t1 / tn
+        out["map_speedup_vs_scipy"] = out["scipy_map_us"] / out["compiled_map_us"]
+    else:
+        out["compiled_map_us"] = None
+        out["batch_maps_per_s"] = None
+        out["batch_speedup_vs_one_core"] = None
+        out["map_speedup_vs_scipy"] = out["scipy_map_us"] / out["map_us"]
+    out["default_map_speedup_vs_scipy"] = out["scipy_map_us"] / out["map_us"]
+    out["default_map_speedup_vs_casadi"] = out["casadi_map_us"] / out["map_us"]
+    return out

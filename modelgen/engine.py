@@ -58,6 +58,8 @@ def engine_functions(name: str, funcs: dict, desc: dict) -> list:
         guards = [g for g in sorted(desc["guards"]) if desc["guards"][g]["phase"] == ph]
         gv = [funcs[f"guard_{g}"](x, p) for g in guards] or [ca.SX.zeros(1)]
         add(f"{ph}_guards", [x, p], ["x", "p"], [ca.vertcat(*gv)], ["g"])
+        # f and the guards at the end of a step in one call: they share the trigonometry
+        add(f"{ph}_fg", [xa, p], ["x", "p"], [fa, ca.substitute(ca.vertcat(*gv), x, xa[:nx])], ["xdot", "g"])
         ts = funcs.get(f"{ph}_time_scale")
         tsv = ts(p) if ts is not None else scales(p)[1]
         md = funcs.get(f"{ph}_max_duration")

@@ -139,8 +139,10 @@ class CompiledEngine:
                                   C.c_int, _DP, C.c_int, _DP]
         f["simulate"].restype = C.c_int
         if self.sections:
-            f["map"] = getattr(lib, f"{n}_map")
-            f["map"].argtypes = [C.c_void_p, C.POINTER(Options), C.c_int, _DP, _DP, _DP, C.c_int, C.c_int, _DP, _DP]
+            f["map"] = self._map = getattr(lib, f"{n}_map")
+            # raw addresses (c_void_p): the cheapest ctypes conversion for one map per call
+            f["map"].argtypes = [C.c_void_p, C.POINTER(Options), C.c_int, C.c_void_p, C.c_void_p, C.c_void_p,
+                                 C.c_int, C.c_int, C.c_void_p, C.c_void_p]
             f["map"].restype = C.c_int
             f["batch"] = getattr(lib, f"{n}_batch_map")
             f["batch"].argtypes = [C.c_void_p, C.POINTER(Options), C.c_int, C.c_long, _DP, _DP, C.c_int, _DP, _IP]
@@ -155,6 +157,7 @@ class CompiledEngine:
         f["counters"].argtypes = [C.c_void_p, C.POINTER(C.c_long)]
         self._local = threading.local()
         self._options: dict = {}
+        self._sections = {sn: (k, len(model.desc["sections"][sn]["state"])) for k, sn in enumerate(self.sections)}
         self.event_log = EVENT_LOG
 
     # -- helpers -------------------------------------------------------------------
@@ -227,19 +230,24 @@ class CompiledEngine:
     def map(self, section_name, s, p_start, P=None, leaps=1, monodromy=False, strict_entry=True,
             friction=None, rtol=None, atol=None):
         """(image, outcome, monodromy or None) of `leaps` section maps; P: rows of per-leap parameters."""
-        si = self.section_index(section_name)
-        ns = len(self.model.desc["sections"][section_name]["state"])
+        si, ns = self._sections.get(section_name) or (self.section_index(section_name), None)
         s = np.ascontiguousarray(s, dtype=float).ravel()
         if s.shape != (ns,):
             raise ModelError(f"section {section_name} points have {ns} values, got {s.size}")
         p_start = np.ascontiguousarray(p_start, dtype=float).ravel()
-        P = p_start[None, :] if P is None else np.ascontiguousarray(np.atleast_2d(P), dtype=float)
-        out = np.zeros(ns)
-        mono = np.zeros(ns * ns) if monodromy else None
+        if P is None:
+            P, rows = p_start, 1
+        else:
+            P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
+            rows = P.shape[0]
+        if p_start.shape != (self.np,) or P.size != rows * self.np:
+            raise ModelError(f"model {self.name} has {self.np} parameters")
+        out = np.empty(ns)
+        mono = np.empty((ns, ns), order="F") if monodromy else None
         o = self.options(strict_entry, friction, rtol, atol)
-        rc = self._f["map"](self.workspace(), C.byref(o), si, self._ptr(s), self._ptr(p_start), self._ptr(P),
-                            P.shape[0], int(leaps), self._ptr(out), self._ptr(mono) if monodromy else None)
-        return out, self.outcomes[rc], (mono.reshape(ns, ns, order="F") if monodromy else None)
+        rc = self._map(self.workspace(), o, si, s.ctypes.data, p_start.ctypes.data, P.ctypes.data,
+                       rows, int(leaps), out.ctypes.data, mono.ctypes.data if monodromy else None)
+        return out, self.outcomes[rc], mono
 
     def simulate(self, phase, x0, P, stop_guard=None, stops=1, max_events=0, strict_entry=True, friction=None,
                  J0=None, rtol=None, atol=None):

@@ -45,17 +45,17 @@ typedef int (*fn_t)(const casadi_real**, casadi_real**, casadi_int*, casadi_real
 
 typedef struct {
     int nx, nxa, ng, has_work, clock_index, timeout, n_contact;
-    fn_t f, jac, guards, times, contact;
+    fn_t f, fg, jac, guards, times, contact;
     int guard_ids[DSAC_NG_MAX];
 } phase_info;
 
 static const phase_info PHASES[DSAC_N_PHASES] = {
     { 7, 8, 2, 1, 6, 1, 0,
-      dsac_e_flight_f, dsac_e_flight_jac, dsac_e_flight_guards, dsac_e_flight_times,
+      dsac_e_flight_f, dsac_e_flight_fg, dsac_e_flight_jac, dsac_e_flight_guards, dsac_e_flight_times,
       NULL,
       { 0, 1 } },
     { 7, 8, 2, 1, 6, 2, 2,
-      dsac_e_stance_f, dsac_e_stance_jac, dsac_e_stance_guards, dsac_e_stance_times,
+      dsac_e_stance_f, dsac_e_stance_fg, dsac_e_stance_jac, dsac_e_stance_guards, dsac_e_stance_times,
       dsac_e_stance_contact,
       { 2, 3 } }
 };
@@ -195,8 +195,8 @@ static int crossed(casadi_real a, casadi_real b, int direction) {
     return a * b < 0 || (a != 0 && b == 0);
 }
 
-/* One DOP853 step of size h from y with k[0] = f(y): ynew, k[1..12] (k[12] = f(ynew)) and the
- * stage states. Returns scipy's error norm (<= 1: accept) when want_err, else 0. */
+/* One DOP853 step of size h from y with k[0] = f(y): ynew, k[1..12] (k[12] = f(ynew)), the
+ * guards at ynew (ws->gnew) and the stage states. Returns scipy's error norm (<= 1: accept) when want_err, else 0. */
 static casadi_real rk_step(dsac_workspace* ws, const phase_info* ph, const casadi_real* y, casadi_real h,
                            const casadi_real* p, casadi_real* ynew, const dsac_options* opt, int want_err) {
     int n = ph->nxa, s, j, i;
@@ -216,7 +216,9 @@ static casadi_real rk_step(dsac_workspace* ws, const phase_info* ph, const casad
             if (RK_B[j] != 0) acc += RK_B[j] * ws->k[j][i];
         ynew[i] = y[i] + h * acc;
     }
-    rhs(ws, ph, ynew, p, ws->k[12]);
+    /* f(ynew) (the next step's first stage) and the guards there, in one call */
+    ws->n_rhs++;
+    call1(ws, ph->fg, ynew, p, ws->k[12], ws->gnew);
     if (!want_err) return 0;
     {
         casadi_real e5 = 0, e3 = 0, denom;
@@ -445,7 +447,6 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
             }
             continue;
         }
-        if (ph->ng > 0) call1(ws, ph->guards, ws->ynew, p, ws->gnew, NULL);
         for (i = 0; i < ph->ng; i++)
             if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = i;
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
@@ -771,7 +772,6 @@ int dsac_rt_advance(dsac_rt_state* st, dsac_workspace* ws, casadi_real dt, int s
             st->outcome = DSAC_INTEGRATION_FAILED;
             return st->outcome;
         }
-        if (ph->ng > 0) call1(ws, ph->guards, ws->ynew, st->p, ws->gnew, NULL);
         for (i = 0; i < ph->ng; i++) {
             const guard_info* G = &GUARDS[ph->guard_ids[i]];
             if (!G->section_only && crossed(ws->g[i], ws->gnew[i], G->direction)) {

@@ -45,6 +45,8 @@ extern "C" {
 #define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f21 CASADI_PREFIX(f21)
 #define casadi_f22 CASADI_PREFIX(f22)
+#define casadi_f23 CASADI_PREFIX(f23)
+#define casadi_f24 CASADI_PREFIX(f24)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -1094,8 +1096,333 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_flight_times:(p[11])->(ts_tmax[2]) */
+/* dsac_e_flight_fg:(x[8],p[11])->(xdot[8],g[2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1]? arg[1][3] : 0;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=(a01*a02);
+  a04=arg[0]? arg[0][2] : 0;
+  a05=cos(a04);
+  a06=(a03*a05);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=arg[1]? arg[1][1] : 0;
+  a09=(a07*a08);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a12=sin(a11);
+  a13=(a10*a12);
+  a14=(a04+a13);
+  a15=cos(a14);
+  a16=(a09*a15);
+  a06=(a06-a16);
+  a16=arg[1]? arg[1][2] : 0;
+  a17=(a16*a08);
+  a18=(a17*a05);
+  a06=(a06+a18);
+  a18=(a02+a08);
+  a19=(a06*a18);
+  a20=arg[1]? arg[1][5] : 0;
+  a21=arg[1]? arg[1][6] : 0;
+  a20=(a20+a21);
+  a22=casadi_sq(a01);
+  a22=(a22*a02);
+  a20=(a20+a22);
+  a22=casadi_sq(a07);
+  a23=(a22*a08);
+  a20=(a20+a23);
+  a24=casadi_sq(a16);
+  a24=(a24*a08);
+  a20=(a20+a24);
+  a24=-2.;
+  a25=(a24*a07);
+  a25=(a25*a16);
+  a25=(a25*a08);
+  a26=cos(a13);
+  a25=(a25*a26);
+  a20=(a20+a25);
+  a20=(a18*a20);
+  a04=sin(a04);
+  a25=(a03*a04);
+  a14=sin(a14);
+  a27=(a09*a14);
+  a25=(a25-a27);
+  a27=(a17*a04);
+  a25=(a25+a27);
+  a27=casadi_sq(a25);
+  a27=(a20-a27);
+  a28=(a18*a27);
+  a29=(a18*a06);
+  a30=(a06*a29);
+  a28=(a28-a30);
+  a19=(a19/a28);
+  a30=arg[1]? arg[1][8] : 0;
+  a01=(a01*a30);
+  a01=(a01*a02);
+  a01=(a01*a04);
+  a31=(a10*a21);
+  a32=arg[1]? arg[1][9] : 0;
+  a33=casadi_sq(a32);
+  a31=(a31*a33);
+  a31=(a31*a12);
+  a01=(a01-a31);
+  a34=(a07*a30);
+  a34=(a34*a08);
+  a34=(a34*a14);
+  a01=(a01-a34);
+  a35=(a30*a16);
+  a35=(a35*a08);
+  a35=(a35*a04);
+  a01=(a01+a35);
+  a22=(a10*a22);
+  a22=(a22*a08);
+  a22=(a22*a33);
+  a22=(a22*a12);
+  a01=(a01-a22);
+  a35=(a10*a07);
+  a36=(a35*a16);
+  a36=(a36*a08);
+  a36=(a36*a33);
+  a36=(a36*a12);
+  a36=(a36*a26);
+  a01=(a01+a36);
+  a36=casadi_sq(a10);
+  a36=(a36*a07);
+  a37=(a36*a16);
+  a37=(a37*a08);
+  a37=(a37*a33);
+  a13=sin(a13);
+  a37=(a37*a13);
+  a11=cos(a11);
+  a38=casadi_sq(a11);
+  a37=(a37*a38);
+  a01=(a01+a37);
+  a37=2.;
+  a37=(a37*a10);
+  a37=(a37*a07);
+  a39=(a37*a16);
+  a39=(a39*a08);
+  a39=(a39*a32);
+  a39=(a39*a00);
+  a39=(a39*a13);
+  a39=(a39*a11);
+  a01=(a01+a39);
+  a19=(a19*a01);
+  a27=(a27/a28);
+  a39=casadi_sq(a00);
+  a40=(a09*a39);
+  a41=(a40*a14);
+  a03=(a03*a39);
+  a42=(a03*a04);
+  a41=(a41-a42);
+  a17=(a17*a39);
+  a04=(a17*a04);
+  a41=(a41-a04);
+  a35=(a35*a08);
+  a35=(a35*a33);
+  a35=(a35*a12);
+  a12=(a35*a15);
+  a41=(a41+a12);
+  a36=(a36*a08);
+  a36=(a36*a33);
+  a33=(a36*a14);
+  a33=(a33*a38);
+  a41=(a41+a33);
+  a37=(a37*a08);
+  a37=(a37*a32);
+  a37=(a37*a00);
+  a37=(a37*a14);
+  a37=(a37*a11);
+  a41=(a41+a37);
+  a27=(a27*a41);
+  a37=(a06*a25);
+  a37=(a37/a28);
+  a02=(a30*a02);
+  a30=(a30*a08);
+  a02=(a02+a30);
+  a03=(a03*a05);
+  a02=(a02+a03);
+  a40=(a40*a15);
+  a02=(a02-a40);
+  a17=(a17*a05);
+  a02=(a02+a17);
+  a35=(a35*a14);
+  a02=(a02+a35);
+  a36=(a36*a38);
+  a36=(a36*a15);
+  a02=(a02-a36);
+  a24=(a24*a10);
+  a24=(a24*a07);
+  a24=(a24*a08);
+  a24=(a24*a32);
+  a24=(a24*a00);
+  a24=(a24*a11);
+  a24=(a24*a15);
+  a02=(a02+a24);
+  a37=(a37*a02);
+  a27=(a27+a37);
+  a19=(a19-a27);
+  if (res[0]!=0) res[0][3]=a19;
+  a27=(a18*a25);
+  a27=(a27/a28);
+  a37=(a27*a01);
+  a25=(a25*a06);
+  a25=(a25/a28);
+  a25=(a25*a41);
+  a06=casadi_sq(a06);
+  a20=(a20-a06);
+  a20=(a20/a28);
+  a20=(a20*a02);
+  a25=(a25+a20);
+  a37=(a37-a25);
+  if (res[0]!=0) res[0][4]=a37;
+  a29=(a29/a28);
+  a29=(a29*a41);
+  a27=(a27*a02);
+  a29=(a29+a27);
+  a18=casadi_sq(a18);
+  a18=(a18/a28);
+  a18=(a18*a01);
+  a29=(a29-a18);
+  if (res[0]!=0) res[0][5]=a29;
+  if (res[0]!=0) res[0][6]=a32;
+  a21=(a21*a29);
+  a23=(a23*a29);
+  a21=(a21+a23);
+  a21=(a21-a31);
+  a21=(a21-a34);
+  a19=(a09*a19);
+  a19=(a19*a15);
+  a21=(a21-a19);
+  a09=(a09*a37);
+  a09=(a09*a14);
+  a21=(a21-a09);
+  a21=(a21-a22);
+  a07=(a07*a16);
+  a07=(a07*a08);
+  a29=(a07*a29);
+  a29=(a29*a26);
+  a21=(a21-a29);
+  a07=(a07*a39);
+  a07=(a07*a13);
+  a21=(a21-a07);
+  a10=(a10*a32);
+  a10=(a10*a11);
+  a21=(a21*a10);
+  if (res[0]!=0) res[0][7]=a21;
+  a21=arg[1]? arg[1][7] : 0;
+  a10=arg[0]? arg[0][0] : 0;
+  a11=(a21+a10);
+  a11=(-a11);
+  if (res[1]!=0) res[1][0]=a11;
+  a10=(a10-a21);
+  if (res[1]!=0) res[1][1]=a10;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_fg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_fg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_fg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_fg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_fg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_fg_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_fg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_fg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_fg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    case 1: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_fg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_fg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_flight_times:(p[11])->(ts_tmax[2]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1110,7 +1437,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_times_alloc_mem(void) {
@@ -1195,7 +1522,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_times_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dsac_e_stance_f:(x[8],p[11])->(xdot[8]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1320,7 +1647,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_f_alloc_mem(void) {
@@ -1407,7 +1734,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_f_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* dsac_e_stance_jac:(x[7],p[11])->(df_dx[7x7]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1599,7 +1926,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_alloc_mem(void) {
@@ -1686,7 +2013,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dsac_e_stance_guards:(x[7],p[11])->(g[2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1821,7 +2148,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_alloc_mem(void) {
@@ -1907,8 +2234,261 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
+/* dsac_e_stance_fg:(x[8],p[11])->(xdot[8],g[2]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][2]=a00;
+  a01=0.;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  a01=arg[1]? arg[1][3] : 0;
+  a02=arg[1]? arg[1][8] : 0;
+  a03=(a01*a02);
+  a04=arg[1]? arg[1][0] : 0;
+  a03=(a03*a04);
+  a05=arg[0]? arg[0][2] : 0;
+  a06=sin(a05);
+  a03=(a03*a06);
+  a07=arg[1]? arg[1][10] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a09=(a07*a08);
+  a10=arg[1]? arg[1][9] : 0;
+  a11=casadi_sq(a10);
+  a09=(a09*a11);
+  a12=arg[0]? arg[0][6] : 0;
+  a13=sin(a12);
+  a09=(a09*a13);
+  a03=(a03-a09);
+  a14=arg[1]? arg[1][4] : 0;
+  a15=(a14*a02);
+  a16=arg[1]? arg[1][1] : 0;
+  a15=(a15*a16);
+  a17=(a07*a13);
+  a18=(a05+a17);
+  a19=sin(a18);
+  a15=(a15*a19);
+  a03=(a03-a15);
+  a20=arg[1]? arg[1][2] : 0;
+  a02=(a02*a20);
+  a02=(a02*a16);
+  a02=(a02*a06);
+  a03=(a03+a02);
+  a02=casadi_sq(a14);
+  a21=(a07*a02);
+  a21=(a21*a16);
+  a21=(a21*a11);
+  a21=(a21*a13);
+  a03=(a03-a21);
+  a22=(a07*a14);
+  a23=(a22*a20);
+  a23=(a23*a16);
+  a23=(a23*a11);
+  a23=(a23*a13);
+  a24=cos(a17);
+  a23=(a23*a24);
+  a03=(a03+a23);
+  a23=casadi_sq(a07);
+  a23=(a23*a14);
+  a25=(a23*a20);
+  a25=(a25*a16);
+  a25=(a25*a11);
+  a17=sin(a17);
+  a25=(a25*a17);
+  a12=cos(a12);
+  a26=casadi_sq(a12);
+  a25=(a25*a26);
+  a03=(a03+a25);
+  a25=2.;
+  a25=(a25*a07);
+  a25=(a25*a14);
+  a27=(a25*a20);
+  a27=(a27*a16);
+  a27=(a27*a10);
+  a27=(a27*a00);
+  a27=(a27*a17);
+  a27=(a27*a12);
+  a03=(a03+a27);
+  a27=arg[1]? arg[1][5] : 0;
+  a27=(a27+a08);
+  a28=casadi_sq(a01);
+  a28=(a28*a04);
+  a27=(a27+a28);
+  a02=(a02*a16);
+  a27=(a27+a02);
+  a28=casadi_sq(a20);
+  a28=(a28*a16);
+  a27=(a27+a28);
+  a28=-2.;
+  a28=(a28*a14);
+  a28=(a28*a20);
+  a28=(a28*a16);
+  a28=(a28*a24);
+  a27=(a27+a28);
+  a03=(a03/a27);
+  a27=(-a03);
+  if (res[0]!=0) res[0][5]=a27;
+  if (res[0]!=0) res[0][6]=a10;
+  a27=(a14*a20);
+  a27=(a27*a16);
+  a28=(a27*a03);
+  a28=(a28*a24);
+  a08=(a08*a03);
+  a02=(a02*a03);
+  a08=(a08+a02);
+  a08=(a08+a09);
+  a08=(a08+a15);
+  a08=(a08+a21);
+  a28=(a28-a08);
+  a08=casadi_sq(a00);
+  a27=(a27*a08);
+  a27=(a27*a17);
+  a28=(a28-a27);
+  a07=(a07*a10);
+  a07=(a07*a12);
+  a28=(a28*a07);
+  if (res[0]!=0) res[0][7]=a28;
+  if (res[1]!=0) res[1][0]=a13;
+  a01=(a01*a04);
+  a05=cos(a05);
+  a04=(a01*a05);
+  a14=(a14*a16);
+  a18=cos(a18);
+  a28=(a14*a18);
+  a04=(a04-a28);
+  a20=(a20*a16);
+  a05=(a20*a05);
+  a04=(a04+a05);
+  a04=(a04*a03);
+  a14=(a14*a08);
+  a14=(a14*a19);
+  a01=(a01*a08);
+  a01=(a01*a06);
+  a14=(a14-a01);
+  a20=(a20*a08);
+  a20=(a20*a06);
+  a14=(a14-a20);
+  a22=(a22*a16);
+  a22=(a22*a11);
+  a22=(a22*a13);
+  a22=(a22*a18);
+  a14=(a14+a22);
+  a23=(a23*a16);
+  a23=(a23*a11);
+  a23=(a23*a19);
+  a23=(a23*a26);
+  a14=(a14+a23);
+  a25=(a25*a16);
+  a25=(a25*a10);
+  a25=(a25*a00);
+  a25=(a25*a19);
+  a25=(a25*a12);
+  a14=(a14+a25);
+  a04=(a04-a14);
+  if (res[1]!=0) res[1][1]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_fg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_fg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_fg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_fg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_fg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_fg_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_fg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_fg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_fg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    case 1: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_fg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_fg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* dsac_e_stance_times:(p[11])->(ts_tmax[2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1923,7 +2503,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_times_alloc_mem(void) {
@@ -2008,7 +2588,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_times_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dsac_e_stance_contact:(x[7],p[11])->(nt[2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2172,7 +2752,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_alloc_mem(void) {
@@ -2259,7 +2839,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dsac_e_guard_fall_back_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2278,7 +2858,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_alloc_mem(void) {
@@ -2365,7 +2945,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_e_guard_impact_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2384,7 +2964,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_alloc_mem(void) {
@@ -2471,7 +3051,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_reset_impact:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2567,7 +3147,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_alloc_mem(void) {
@@ -2654,7 +3234,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dsac_e_reset_impact_jac:(x[7],p[11])->(dR_dx[7x7]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2840,7 +3420,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_alloc_mem(void) {
@@ -2927,7 +3507,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_guard_motor_phase_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2946,7 +3526,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_alloc_mem(void) {
@@ -3033,7 +3613,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_work_bytes(casadi_int *sz_
 }
 
 /* dsac_e_reset_motor_phase:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3056,7 +3636,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_alloc_mem(void) {
@@ -3143,7 +3723,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_reset_motor_phase_jac:(x[7],p[11])->(dR_dx[7x7]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3204,7 +3784,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_alloc_mem(void) {
@@ -3291,7 +3871,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_work_bytes(casadi_int *sz_
 }
 
 /* dsac_e_guard_release_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3491,7 +4071,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_alloc_mem(void) {
@@ -3578,7 +4158,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_reset_release:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3601,7 +4181,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_alloc_mem(void) {
@@ -3688,7 +4268,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* dsac_e_reset_release_jac:(x[7],p[11])->(dR_dx[7x7]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3749,7 +4329,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_alloc_mem(void) {
@@ -3836,7 +4416,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_section_release_to:(s[3],p[11])->(x[7],dx_ds[7x3]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3880,7 +4460,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_alloc_mem(void) {
@@ -3969,7 +4549,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_work_bytes(casadi_int *sz_arg
 }
 
 /* dsac_e_section_release_from:(x[7],p[11])->(s[3],ds_dx[3x7]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4007,7 +4587,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_alloc_mem(void) {
@@ -4096,7 +4676,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_e_section_phase_to:(s[2],p[11])->(x[7],dx_ds[7x2]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4133,7 +4713,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_alloc_mem(void) {
@@ -4222,7 +4802,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_section_phase_from:(x[7],p[11])->(s[2],ds_dx[2x7]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4251,7 +4831,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from_alloc_mem(void) {

@@ -45,13 +45,13 @@ typedef int (*fn_t)(const casadi_real**, casadi_real**, casadi_int*, casadi_real
 
 typedef struct {
     int nx, nxa, ng, has_work, clock_index, timeout, n_contact;
-    fn_t f, jac, guards, times, contact;
+    fn_t f, fg, jac, guards, times, contact;
     int guard_ids[DTAR_NG_MAX];
 } phase_info;
 
 static const phase_info PHASES[DTAR_N_PHASES] = {
     { 2, 2, 0, 0, -1, 1, 0,
-      dtar_e_rotation_f, dtar_e_rotation_jac, dtar_e_rotation_guards, dtar_e_rotation_times,
+      dtar_e_rotation_f, dtar_e_rotation_fg, dtar_e_rotation_jac, dtar_e_rotation_guards, dtar_e_rotation_times,
       NULL,
       { -1 } }
 };
@@ -145,8 +145,8 @@ static int all_finite(const casadi_real* v, int n) {
 }
 
 
-/* One DOP853 step of size h from y with k[0] = f(y): ynew, k[1..12] (k[12] = f(ynew)) and the
- * stage states. Returns scipy's error norm (<= 1: accept) when want_err, else 0. */
+/* One DOP853 step of size h from y with k[0] = f(y): ynew, k[1..12] (k[12] = f(ynew)), the
+ * guards at ynew (ws->gnew) and the stage states. Returns scipy's error norm (<= 1: accept) when want_err, else 0. */
 static casadi_real rk_step(dtar_workspace* ws, const phase_info* ph, const casadi_real* y, casadi_real h,
                            const casadi_real* p, casadi_real* ynew, const dtar_options* opt, int want_err) {
     int n = ph->nxa, s, j, i;
@@ -166,7 +166,9 @@ static casadi_real rk_step(dtar_workspace* ws, const phase_info* ph, const casad
             if (RK_B[j] != 0) acc += RK_B[j] * ws->k[j][i];
         ynew[i] = y[i] + h * acc;
     }
-    rhs(ws, ph, ynew, p, ws->k[12]);
+    /* f(ynew) (the next step's first stage) and the guards there, in one call */
+    ws->n_rhs++;
+    call1(ws, ph->fg, ynew, p, ws->k[12], ws->gnew);
     if (!want_err) return 0;
     {
         casadi_real e5 = 0, e3 = 0, denom;
@@ -353,7 +355,6 @@ static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const ph
             }
             continue;
         }
-        if (ph->ng > 0) call1(ws, ph->guards, ws->ynew, p, ws->gnew, NULL);
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
             fric = 1;
         if (hit >= 0 || fric) {
@@ -553,7 +554,6 @@ int dtar_rt_advance(dtar_rt_state* st, dtar_workspace* ws, casadi_real dt, int s
             st->outcome = DTAR_INTEGRATION_FAILED;
             return st->outcome;
         }
-        if (ph->ng > 0) call1(ws, ph->guards, ws->ynew, st->p, ws->gnew, NULL);
         (void)best;
         (void)which;
         for (i = 0; i < ph->nxa; i++) {

@@ -33,6 +33,7 @@ extern "C" {
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
+#define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
@@ -402,8 +403,136 @@ CASADI_SYMBOL_EXPORT int dtar_e_rotation_guards_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dtar_e_rotation_times:(p[13])->(ts_tmax[2]) */
+/* dtar_e_rotation_fg:(x[2],p[13])->(xdot[2],g) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][9] : 0;
+  a1=arg[1]? arg[1][6] : 0;
+  a2=(a0*a1);
+  a3=arg[1]? arg[1][12] : 0;
+  a2=(a2*a3);
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][0] : 0;
+  a3=(a3+a4);
+  a3=sin(a3);
+  a2=(a2*a3);
+  a3=arg[1]? arg[1][5] : 0;
+  a4=arg[1]? arg[1][7] : 0;
+  a3=(a3*a4);
+  a4=arg[1]? arg[1][4] : 0;
+  a3=(a3*a4);
+  a4=arg[1]? arg[1][8] : 0;
+  a4=casadi_sq(a4);
+  a3=(a3*a4);
+  a2=(a2-a3);
+  a3=arg[1]? arg[1][11] : 0;
+  a0=casadi_sq(a0);
+  a0=(a0*a1);
+  a3=(a3+a0);
+  a2=(a2/a3);
+  a2=(-a2);
+  if (res[0]!=0) res[0][1]=a2;
+  a2=0.;
+  if (res[1]!=0) res[1][0]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_fg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_fg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_e_rotation_fg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_fg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_e_rotation_fg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_e_rotation_fg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dtar_e_rotation_fg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dtar_e_rotation_fg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dtar_e_rotation_fg_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dtar_e_rotation_fg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_fg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_fg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    case 1: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_fg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_fg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dtar_e_rotation_times:(p[13])->(ts_tmax[2]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -418,7 +547,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_times_alloc_mem(void) {

@@ -45,17 +45,17 @@ typedef int (*fn_t)(const casadi_real**, casadi_real**, casadi_int*, casadi_real
 
 typedef struct {
     int nx, nxa, ng, has_work, clock_index, timeout, n_contact;
-    fn_t f, jac, guards, times, contact;
+    fn_t f, fg, jac, guards, times, contact;
     int guard_ids[PARKOURBOT_NG_MAX];
 } phase_info;
 
 static const phase_info PHASES[PARKOURBOT_N_PHASES] = {
     { 4, 4, 2, 0, -1, 1, 0,
-      parkourbot_e_flight_f, parkourbot_e_flight_jac, parkourbot_e_flight_guards, parkourbot_e_flight_times,
+      parkourbot_e_flight_f, parkourbot_e_flight_fg, parkourbot_e_flight_jac, parkourbot_e_flight_guards, parkourbot_e_flight_times,
       NULL,
       { 1, 3 } },
     { 6, 6, 2, 0, -1, 2, 2,
-      parkourbot_e_stance_f, parkourbot_e_stance_jac, parkourbot_e_stance_guards, parkourbot_e_stance_times,
+      parkourbot_e_stance_f, parkourbot_e_stance_fg, parkourbot_e_stance_jac, parkourbot_e_stance_guards, parkourbot_e_stance_times,
       parkourbot_e_stance_contact,
       { 0, 2 } }
 };
@@ -189,8 +189,8 @@ static int crossed(casadi_real a, casadi_real b, int direction) {
     return a * b < 0 || (a != 0 && b == 0);
 }
 
-/* One DOP853 step of size h from y with k[0] = f(y): ynew, k[1..12] (k[12] = f(ynew)) and the
- * stage states. Returns scipy's error norm (<= 1: accept) when want_err, else 0. */
+/* One DOP853 step of size h from y with k[0] = f(y): ynew, k[1..12] (k[12] = f(ynew)), the
+ * guards at ynew (ws->gnew) and the stage states. Returns scipy's error norm (<= 1: accept) when want_err, else 0. */
 static casadi_real rk_step(parkourbot_workspace* ws, const phase_info* ph, const casadi_real* y, casadi_real h,
                            const casadi_real* p, casadi_real* ynew, const parkourbot_options* opt, int want_err) {
     int n = ph->nxa, s, j, i;
@@ -210,7 +210,9 @@ static casadi_real rk_step(parkourbot_workspace* ws, const phase_info* ph, const
             if (RK_B[j] != 0) acc += RK_B[j] * ws->k[j][i];
         ynew[i] = y[i] + h * acc;
     }
-    rhs(ws, ph, ynew, p, ws->k[12]);
+    /* f(ynew) (the next step's first stage) and the guards there, in one call */
+    ws->n_rhs++;
+    call1(ws, ph->fg, ynew, p, ws->k[12], ws->gnew);
     if (!want_err) return 0;
     {
         casadi_real e5 = 0, e3 = 0, denom;
@@ -439,7 +441,6 @@ static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* o
             }
             continue;
         }
-        if (ph->ng > 0) call1(ws, ph->guards, ws->ynew, p, ws->gnew, NULL);
         for (i = 0; i < ph->ng; i++)
             if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = i;
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
@@ -765,7 +766,6 @@ int parkourbot_rt_advance(parkourbot_rt_state* st, parkourbot_workspace* ws, cas
             st->outcome = PARKOURBOT_INTEGRATION_FAILED;
             return st->outcome;
         }
-        if (ph->ng > 0) call1(ws, ph->guards, ws->ynew, st->p, ws->gnew, NULL);
         for (i = 0; i < ph->ng; i++) {
             const guard_info* G = &GUARDS[ph->guard_ids[i]];
             if (!G->section_only && crossed(ws->g[i], ws->gnew[i], G->direction)) {

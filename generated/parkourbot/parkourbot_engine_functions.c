@@ -40,7 +40,9 @@ extern "C" {
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f18 CASADI_PREFIX(f18)
+#define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
+#define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -424,8 +426,131 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_flight_times:(p[9])->(ts_tmax[2]) */
+/* parkourbot_e_flight_fg:(x[4],p[9])->(xdot[4],g[2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=0.;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[1]? arg[1][4] : 0;
+  a0=(-a0);
+  if (res[0]!=0) res[0][3]=a0;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][2] : 0;
+  a0=(a0*a1);
+  a1=arg[0]? arg[0][0] : 0;
+  a2=(a0-a1);
+  a3=arg[1]? arg[1][1] : 0;
+  a4=arg[1]? arg[1][8] : 0;
+  a3=(a3*a4);
+  a4=arg[1]? arg[1][7] : 0;
+  a4=cos(a4);
+  a3=(a3*a4);
+  a2=(a2+a3);
+  if (res[1]!=0) res[1][0]=a2;
+  a0=(a0+a1);
+  a0=(a0+a3);
+  if (res[1]!=0) res[1][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_fg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_fg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_fg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_fg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_flight_fg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_flight_fg_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_flight_fg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_fg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_fg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    case 1: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_fg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_fg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_flight_times:(p[9])->(ts_tmax[2]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -442,7 +567,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_alloc_mem(void) {
@@ -527,7 +652,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_work_bytes(casadi_int *sz_arg
 }
 
 /* parkourbot_e_stance_f:(x[6],p[9])->(xdot[6]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -583,7 +708,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_alloc_mem(void) {
@@ -670,7 +795,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* parkourbot_e_stance_jac:(x[6],p[9])->(df_dx[6x6]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -776,7 +901,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_alloc_mem(void) {
@@ -863,7 +988,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_work_bytes(casadi_int *sz_arg, 
 }
 
 /* parkourbot_e_stance_guards:(x[6],p[9])->(g[2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -880,7 +1005,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_alloc_mem(void) {
@@ -966,8 +1091,159 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
+/* parkourbot_e_stance_fg:(x[6],p[9])->(xdot[6],g[2]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][1]=a1;
+  a2=arg[1]? arg[1][5] : 0;
+  a2=(a2*a0);
+  a3=arg[1]? arg[1][3] : 0;
+  a4=arg[1]? arg[1][1] : 0;
+  a5=(a3*a4);
+  a2=(a2-a5);
+  a5=arg[0]? arg[0][0] : 0;
+  a3=(a3*a5);
+  a2=(a2+a3);
+  a3=arg[1]? arg[1][4] : 0;
+  a6=arg[1]? arg[1][0] : 0;
+  a3=(a3*a6);
+  a7=arg[0]? arg[0][1] : 0;
+  a8=sin(a7);
+  a8=(a3*a8);
+  a2=(a2+a8);
+  a8=casadi_sq(a1);
+  a8=(a6*a8);
+  a8=(a8*a5);
+  a2=(a2-a8);
+  a2=(a2/a6);
+  a2=(-a2);
+  if (res[0]!=0) res[0][2]=a2;
+  a2=arg[1]? arg[1][6] : 0;
+  a2=(a2*a1);
+  a3=(a3*a5);
+  a7=cos(a7);
+  a3=(a3*a7);
+  a2=(a2+a3);
+  a3=2.;
+  a3=(a3*a6);
+  a3=(a3*a1);
+  a3=(a3*a5);
+  a3=(a3*a0);
+  a2=(a2+a3);
+  a3=casadi_sq(a5);
+  a6=(a6*a3);
+  a2=(a2/a6);
+  a2=(-a2);
+  if (res[0]!=0) res[0][3]=a2;
+  a2=0.;
+  if (res[0]!=0) res[0][4]=a2;
+  if (res[0]!=0) res[0][5]=a2;
+  a2=5.0000000000000003e-02;
+  a2=(a2*a4);
+  a2=(a2-a5);
+  if (res[1]!=0) res[1][0]=a2;
+  a5=(a5-a4);
+  if (res[1]!=0) res[1][1]=a5;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_fg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_fg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_fg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_fg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_fg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_fg_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_fg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_fg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_fg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    case 1: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* parkourbot_e_stance_times:(p[9])->(ts_tmax[2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -988,7 +1264,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_alloc_mem(void) {
@@ -1073,7 +1349,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_work_bytes(casadi_int *sz_arg
 }
 
 /* parkourbot_e_stance_contact:(x[6],p[9])->(nt[2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1113,7 +1389,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_alloc_mem(void) {
@@ -1200,7 +1476,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_work_bytes(casadi_int *sz_a
 }
 
 /* parkourbot_e_guard_collapse_jac:(x[6],p[9])->(dg_dx[1x6]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1218,7 +1494,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_alloc_mem(void) {
@@ -1305,7 +1581,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_work_bytes(casadi_int *
 }
 
 /* parkourbot_e_guard_fall_back_jac:(x[4],p[9])->(dg_dx[1x4]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1321,7 +1597,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_alloc_mem(void) {
@@ -1408,7 +1684,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_work_bytes(casadi_int 
 }
 
 /* parkourbot_e_guard_liftoff_jac:(x[6],p[9])->(dg_dx[1x6]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1426,7 +1702,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_alloc_mem(void) {
@@ -1513,7 +1789,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_work_bytes(casadi_int *s
 }
 
 /* parkourbot_e_reset_liftoff:(x[6],p[9])->(x_plus[4]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1545,7 +1821,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_alloc_mem(void) {
@@ -1632,7 +1908,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_work_bytes(casadi_int *sz_ar
 }
 
 /* parkourbot_e_reset_liftoff_jac:(x[6],p[9])->(dR_dx[4x6]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1690,7 +1966,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_alloc_mem(void) {
@@ -1777,7 +2053,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_work_bytes(casadi_int *s
 }
 
 /* parkourbot_e_guard_touchdown_jac:(x[4],p[9])->(dg_dx[1x4]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1793,7 +2069,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_alloc_mem(void) {
@@ -1880,7 +2156,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_work_bytes(casadi_int 
 }
 
 /* parkourbot_e_reset_touchdown:(x[4],p[9])->(x_plus[6]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1919,7 +2195,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_alloc_mem(void) {
@@ -2006,7 +2282,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_work_bytes(casadi_int *sz_
 }
 
 /* parkourbot_e_reset_touchdown_jac:(x[4],p[9])->(dR_dx[6x4]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2051,7 +2327,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_alloc_mem(void) {
@@ -2138,7 +2414,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_work_bytes(casadi_int 
 }
 
 /* parkourbot_e_section_touchdown_to:(s[2],p[9])->(x[6],dx_ds[6x2]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2194,7 +2470,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_alloc_mem(void) {
@@ -2283,7 +2559,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_work_bytes(casadi_int
 }
 
 /* parkourbot_e_section_touchdown_from:(x[6],p[9])->(s[2],ds_dx[2x6]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2327,7 +2603,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from_alloc_mem(void) {

@@ -45,17 +45,17 @@ typedef int (*fn_t)(const casadi_real**, casadi_real**, casadi_int*, casadi_real
 
 typedef struct {
     int nx, nxa, ng, has_work, clock_index, timeout, n_contact;
-    fn_t f, jac, guards, times, contact;
+    fn_t f, fg, jac, guards, times, contact;
     int guard_ids[SLIP_HOPPER_NG_MAX];
 } phase_info;
 
 static const phase_info PHASES[SLIP_HOPPER_N_PHASES] = {
     { 4, 4, 2, 0, -1, 1, 0,
-      slip_hopper_e_flight_f, slip_hopper_e_flight_jac, slip_hopper_e_flight_guards, slip_hopper_e_flight_times,
+      slip_hopper_e_flight_f, slip_hopper_e_flight_fg, slip_hopper_e_flight_jac, slip_hopper_e_flight_guards, slip_hopper_e_flight_times,
       NULL,
       { 0, 4 } },
     { 6, 6, 3, 0, -1, 2, 2,
-      slip_hopper_e_stance_f, slip_hopper_e_stance_jac, slip_hopper_e_stance_guards, slip_hopper_e_stance_times,
+      slip_hopper_e_stance_f, slip_hopper_e_stance_fg, slip_hopper_e_stance_jac, slip_hopper_e_stance_guards, slip_hopper_e_stance_times,
       slip_hopper_e_stance_contact,
       { 1, 2, 3 } }
 };
@@ -188,8 +188,8 @@ static int crossed(casadi_real a, casadi_real b, int direction) {
     return a * b < 0 || (a != 0 && b == 0);
 }
 
-/* One DOP853 step of size h from y with k[0] = f(y): ynew, k[1..12] (k[12] = f(ynew)) and the
- * stage states. Returns scipy's error norm (<= 1: accept) when want_err, else 0. */
+/* One DOP853 step of size h from y with k[0] = f(y): ynew, k[1..12] (k[12] = f(ynew)), the
+ * guards at ynew (ws->gnew) and the stage states. Returns scipy's error norm (<= 1: accept) when want_err, else 0. */
 static casadi_real rk_step(slip_hopper_workspace* ws, const phase_info* ph, const casadi_real* y, casadi_real h,
                            const casadi_real* p, casadi_real* ynew, const slip_hopper_options* opt, int want_err) {
     int n = ph->nxa, s, j, i;
@@ -209,7 +209,9 @@ static casadi_real rk_step(slip_hopper_workspace* ws, const phase_info* ph, cons
             if (RK_B[j] != 0) acc += RK_B[j] * ws->k[j][i];
         ynew[i] = y[i] + h * acc;
     }
-    rhs(ws, ph, ynew, p, ws->k[12]);
+    /* f(ynew) (the next step's first stage) and the guards there, in one call */
+    ws->n_rhs++;
+    call1(ws, ph->fg, ynew, p, ws->k[12], ws->gnew);
     if (!want_err) return 0;
     {
         casadi_real e5 = 0, e3 = 0, denom;
@@ -438,7 +440,6 @@ static phase_end run_phase(slip_hopper_workspace* ws, const slip_hopper_options*
             }
             continue;
         }
-        if (ph->ng > 0) call1(ws, ph->guards, ws->ynew, p, ws->gnew, NULL);
         for (i = 0; i < ph->ng; i++)
             if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = i;
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
@@ -764,7 +765,6 @@ int slip_hopper_rt_advance(slip_hopper_rt_state* st, slip_hopper_workspace* ws, 
             st->outcome = SLIP_HOPPER_INTEGRATION_FAILED;
             return st->outcome;
         }
-        if (ph->ng > 0) call1(ws, ph->guards, ws->ynew, st->p, ws->gnew, NULL);
         for (i = 0; i < ph->ng; i++) {
             const guard_info* G = &GUARDS[ph->guard_ids[i]];
             if (!G->section_only && crossed(ws->g[i], ws->gnew[i], G->direction)) {

@@ -44,6 +44,8 @@ extern "C" {
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f21 CASADI_PREFIX(f21)
+#define casadi_f22 CASADI_PREFIX(f22)
+#define casadi_f23 CASADI_PREFIX(f23)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -422,8 +424,125 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_guards_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* slip_hopper_e_flight_times:(p[7])->(ts_tmax[2]) */
+/* slip_hopper_e_flight_fg:(x[4],p[7])->(xdot[4],g[2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a1=0.;
+  if (res[0]!=0) res[0][2]=a1;
+  a1=arg[1]? arg[1][3] : 0;
+  a1=(-a1);
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[1]!=0) res[1][0]=a0;
+  a0=arg[1]? arg[1][5] : 0;
+  a1=arg[0]? arg[0][1] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][1] : 0;
+  a2=arg[1]? arg[1][4] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[1]!=0) res[1][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_fg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_fg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_flight_fg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_fg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_flight_fg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_flight_fg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_flight_fg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_e_flight_fg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_e_flight_fg_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_e_flight_fg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_fg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_fg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    case 1: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_fg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_fg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* slip_hopper_e_flight_times:(p[7])->(ts_tmax[2]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -440,7 +559,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_times_alloc_mem(void) {
@@ -525,7 +644,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_times_work_bytes(casadi_int *sz_ar
 }
 
 /* slip_hopper_e_stance_f:(x[6],p[7])->(xdot[6]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -575,7 +694,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_f_alloc_mem(void) {
@@ -662,7 +781,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_f_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_e_stance_jac:(x[6],p[7])->(df_dx[6x6]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -761,7 +880,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_jac_alloc_mem(void) {
@@ -848,7 +967,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* slip_hopper_e_stance_guards:(x[6],p[7])->(g[3]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -868,7 +987,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_guards_alloc_mem(void) {
@@ -954,8 +1073,154 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_guards_work_bytes(casadi_int *sz_a
   return 0;
 }
 
+/* slip_hopper_e_stance_fg:(x[6],p[7])->(xdot[6],g[3]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][1]=a1;
+  a2=arg[1]? arg[1][2] : 0;
+  a3=arg[0]? arg[0][0] : 0;
+  a4=(a2*a3);
+  a5=arg[1]? arg[1][1] : 0;
+  a2=(a2*a5);
+  a4=(a4-a2);
+  a2=arg[1]? arg[1][3] : 0;
+  a6=arg[1]? arg[1][0] : 0;
+  a2=(a2*a6);
+  a7=arg[0]? arg[0][1] : 0;
+  a8=sin(a7);
+  a9=(a2*a8);
+  a4=(a4+a9);
+  a9=casadi_sq(a1);
+  a9=(a6*a9);
+  a9=(a9*a3);
+  a4=(a4-a9);
+  a4=(a4/a6);
+  a4=(-a4);
+  if (res[0]!=0) res[0][2]=a4;
+  a2=(a2*a3);
+  a4=cos(a7);
+  a2=(a2*a4);
+  a4=2.;
+  a4=(a4*a6);
+  a4=(a4*a1);
+  a4=(a4*a3);
+  a4=(a4*a0);
+  a2=(a2+a4);
+  a4=casadi_sq(a3);
+  a6=(a6*a4);
+  a2=(a2/a6);
+  a2=(-a2);
+  if (res[0]!=0) res[0][3]=a2;
+  a2=0.;
+  if (res[0]!=0) res[0][4]=a2;
+  if (res[0]!=0) res[0][5]=a2;
+  a8=(-a8);
+  if (res[1]!=0) res[1][0]=a8;
+  a3=(a3-a5);
+  if (res[1]!=0) res[1][1]=a3;
+  a3=-1.5707963267948966e+00;
+  a3=(a3+a7);
+  if (res[1]!=0) res[1][2]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_fg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_fg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_stance_fg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_fg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_stance_fg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_stance_fg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_stance_fg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_e_stance_fg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_e_stance_fg_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_e_stance_fg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_fg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_fg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    case 1: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_fg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_fg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* slip_hopper_e_stance_times:(p[7])->(ts_tmax[2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -976,7 +1241,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_times_alloc_mem(void) {
@@ -1061,7 +1326,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_times_work_bytes(casadi_int *sz_ar
 }
 
 /* slip_hopper_e_stance_contact:(x[6],p[7])->(nt[2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1087,7 +1352,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_contact_alloc_mem(void) {
@@ -1174,7 +1439,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_contact_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_e_guard_apex_jac:(x[4],p[7])->(dg_dx[1x4]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1190,7 +1455,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_apex_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_apex_jac_alloc_mem(void) {
@@ -1277,7 +1542,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_apex_jac_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_e_reset_apex:(x[4],p[7])->(x_plus[4]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1294,7 +1559,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_alloc_mem(void) {
@@ -1381,7 +1646,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_work_bytes(casadi_int *sz_arg,
 }
 
 /* slip_hopper_e_reset_apex_jac:(x[4],p[7])->(dR_dx[4x4]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1409,7 +1674,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_jac_alloc_mem(void) {
@@ -1496,7 +1761,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_jac_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_e_guard_fall_jac:(x[6],p[7])->(dg_dx[1x6]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1515,7 +1780,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_fall_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_fall_jac_alloc_mem(void) {
@@ -1602,7 +1867,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_fall_jac_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_e_guard_liftoff_jac:(x[6],p[7])->(dg_dx[1x6]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1620,7 +1885,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_liftoff_jac_alloc_mem(void) {
@@ -1707,7 +1972,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_liftoff_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_e_reset_liftoff:(x[6],p[7])->(x_plus[4]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1739,7 +2004,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_alloc_mem(void) {
@@ -1826,7 +2091,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_work_bytes(casadi_int *sz_a
 }
 
 /* slip_hopper_e_reset_liftoff_jac:(x[6],p[7])->(dR_dx[4x6]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1881,7 +2146,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_jac_alloc_mem(void) {
@@ -1968,7 +2233,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_e_guard_stumble_jac:(x[6],p[7])->(dg_dx[1x6]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1986,7 +2251,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_stumble_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_stumble_jac_alloc_mem(void) {
@@ -2073,7 +2338,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_stumble_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_e_guard_touchdown_jac:(x[4],p[7])->(dg_dx[1x4]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2089,7 +2354,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_touchdown_jac_alloc_mem(void) {
@@ -2176,7 +2441,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_touchdown_jac_work_bytes(casadi_int
 }
 
 /* slip_hopper_e_reset_touchdown:(x[4],p[7])->(x_plus[6]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2209,7 +2474,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_alloc_mem(void) {
@@ -2296,7 +2561,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_e_reset_touchdown_jac:(x[4],p[7])->(dR_dx[6x4]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2338,7 +2603,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_jac_alloc_mem(void) {
@@ -2425,7 +2690,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_jac_work_bytes(casadi_int
 }
 
 /* slip_hopper_e_section_apex_to:(s,p[7])->(x[4],dx_ds[4]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2459,7 +2724,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_to_alloc_mem(void) {
@@ -2548,7 +2813,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_to_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_e_section_apex_from:(x[4],p[7])->(s,ds_dx[1x4]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2565,7 +2830,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_from_alloc_mem(void) {

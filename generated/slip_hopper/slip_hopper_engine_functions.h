@@ -80,6 +80,27 @@ int slip_hopper_e_flight_guards_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define slip_hopper_e_flight_guards_SZ_RES 1
 #define slip_hopper_e_flight_guards_SZ_IW 0
 #define slip_hopper_e_flight_guards_SZ_W 0
+int slip_hopper_e_flight_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int slip_hopper_e_flight_fg_alloc_mem(void);
+int slip_hopper_e_flight_fg_init_mem(int mem);
+void slip_hopper_e_flight_fg_free_mem(int mem);
+int slip_hopper_e_flight_fg_checkout(void);
+void slip_hopper_e_flight_fg_release(int mem);
+void slip_hopper_e_flight_fg_incref(void);
+void slip_hopper_e_flight_fg_decref(void);
+casadi_int slip_hopper_e_flight_fg_n_in(void);
+casadi_int slip_hopper_e_flight_fg_n_out(void);
+casadi_real slip_hopper_e_flight_fg_default_in(casadi_int i);
+const char* slip_hopper_e_flight_fg_name_in(casadi_int i);
+const char* slip_hopper_e_flight_fg_name_out(casadi_int i);
+const casadi_int* slip_hopper_e_flight_fg_sparsity_in(casadi_int i);
+const casadi_int* slip_hopper_e_flight_fg_sparsity_out(casadi_int i);
+int slip_hopper_e_flight_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int slip_hopper_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define slip_hopper_e_flight_fg_SZ_ARG 2
+#define slip_hopper_e_flight_fg_SZ_RES 2
+#define slip_hopper_e_flight_fg_SZ_IW 0
+#define slip_hopper_e_flight_fg_SZ_W 0
 int slip_hopper_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int slip_hopper_e_flight_times_alloc_mem(void);
 int slip_hopper_e_flight_times_init_mem(int mem);
@@ -164,6 +185,27 @@ int slip_hopper_e_stance_guards_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define slip_hopper_e_stance_guards_SZ_RES 1
 #define slip_hopper_e_stance_guards_SZ_IW 0
 #define slip_hopper_e_stance_guards_SZ_W 0
+int slip_hopper_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int slip_hopper_e_stance_fg_alloc_mem(void);
+int slip_hopper_e_stance_fg_init_mem(int mem);
+void slip_hopper_e_stance_fg_free_mem(int mem);
+int slip_hopper_e_stance_fg_checkout(void);
+void slip_hopper_e_stance_fg_release(int mem);
+void slip_hopper_e_stance_fg_incref(void);
+void slip_hopper_e_stance_fg_decref(void);
+casadi_int slip_hopper_e_stance_fg_n_in(void);
+casadi_int slip_hopper_e_stance_fg_n_out(void);
+casadi_real slip_hopper_e_stance_fg_default_in(casadi_int i);
+const char* slip_hopper_e_stance_fg_name_in(casadi_int i);
+const char* slip_hopper_e_stance_fg_name_out(casadi_int i);
+const casadi_int* slip_hopper_e_stance_fg_sparsity_in(casadi_int i);
+const casadi_int* slip_hopper_e_stance_fg_sparsity_out(casadi_int i);
+int slip_hopper_e_stance_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int slip_hopper_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define slip_hopper_e_stance_fg_SZ_ARG 2
+#define slip_hopper_e_stance_fg_SZ_RES 2
+#define slip_hopper_e_stance_fg_SZ_IW 0
+#define slip_hopper_e_stance_fg_SZ_W 0
 int slip_hopper_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int slip_hopper_e_stance_times_alloc_mem(void);
 int slip_hopper_e_stance_times_init_mem(int mem);
