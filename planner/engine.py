@@ -149,6 +149,8 @@ class CompiledEngine:
             f["batch"].restype = None
         f["event_get"] = getattr(lib, f"{n}_event_get")
         f["event_get"].argtypes = [C.c_void_p, C.c_int, _DP, _IP, _DP, _DP]
+        f["events_copy"] = getattr(lib, f"{n}_events_copy")
+        f["events_copy"].argtypes = [C.c_void_p, C.c_int, C.c_void_p, C.c_void_p, C.c_void_p, C.c_void_p]
         f["event_count"] = getattr(lib, f"{n}_event_count")
         f["event_count"].argtypes = [C.c_void_p]
         f["final_state"] = getattr(lib, f"{n}_final_state")
@@ -201,23 +203,25 @@ class CompiledEngine:
         return a.ctypes.data_as(_DP)
 
     def events(self, ws=None):
-        """The logged events of the last call on this thread's workspace, as dicts."""
+        """The logged events of the last call on this thread's workspace, as dicts; and how many
+        events there were (more than logged when the log overflowed)."""
         ws = ws or self.workspace()
         n = self._f["event_count"](ws)
+        k = min(n, self.event_log)
+        tw = np.empty((k, 2))
+        ids = np.empty((k, 4), dtype=np.intc)
+        xm = np.empty((k, self.nx_max))
+        xp = np.empty((k, self.nx_max))
+        if k:
+            self._f["events_copy"](ws, k, tw.ctypes.data, ids.ctypes.data, xm.ctypes.data, xp.ctypes.data)
         out = []
-        tw = np.zeros(2)
-        ids = np.zeros(4, dtype=np.intc)
-        xm = np.zeros(self.nx_max)
-        xp = np.zeros(self.nx_max)
-        for i in range(min(n, self.event_log)):
-            self._f["event_get"](ws, i, self._ptr(tw), ids.ctypes.data_as(_IP), self._ptr(xm), self._ptr(xp))
-            ph, nxt = int(ids[1]), int(ids[2])
-            out.append({"t": float(tw[0]), "work": float(tw[1]),
-                        "guard": self.guards[ids[0]] if ids[0] >= 0 else None,
+        for i in range(k):
+            g, ph, nxt, oc = (int(v) for v in ids[i])
+            out.append({"t": float(tw[i, 0]), "work": float(tw[i, 1]),
+                        "guard": self.guards[g] if g >= 0 else None,
                         "phase": self.phases[ph], "next_phase": self.phases[nxt] if nxt >= 0 else None,
-                        "outcome": self.outcomes[ids[3]],
-                        "x_minus": xm[:self.nx[ph]].copy(),
-                        "x_plus": xp[:self.nx[nxt]].copy() if nxt >= 0 else None})
+                        "outcome": self.outcomes[oc], "x_minus": xm[i, :self.nx[ph]],
+                        "x_plus": xp[i, :self.nx[nxt]] if nxt >= 0 else None})
         return out, n
 
     def counters(self, ws=None):

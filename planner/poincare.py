@@ -176,13 +176,18 @@ def _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_en
     sched = _schedule(model, p, controls, changes)
     p_start = sched(-1) if controls else sched(0)
     rows = np.array([sched(i) for i in range(max(int(leaps), 1))])
-    x0 = np.array(section.to_state(s, p_start)).ravel()
-    nx0 = len(model.desc["phases"][section.phase]["state"])
-    if x0.shape != (nx0,) or not np.all(np.isfinite(x0)):
+    key = (id(model.functions), section.phase, rows[0].tobytes())
+    if key not in _MASS_CHECKED:
+        x0 = np.array(section.to_state(s, p_start)).ravel()
+        nx0 = len(model.desc["phases"][section.phase]["state"])
+        if x0.shape != (nx0,) or not np.all(np.isfinite(x0)):
+            raise ModelError(f"initial state for phase {section.phase} must be {nx0} finite numbers")
+        _check_mass_once(model, section.phase, x0, rows[0])
+    s1, outcome, _ = eng.map(section.name, s, p_start, rows, leaps=leaps, strict_entry=strict_entry,
+                             friction=friction)
+    if outcome == "invalid_input":
+        nx0 = len(model.desc["phases"][section.phase]["state"])
         raise ModelError(f"initial state for phase {section.phase} must be {nx0} finite numbers")
-    _check_mass_once(model, section.phase, x0, rows[0])
-    outcome, phase, t_end, _x, _J = eng.simulate(section.phase, x0, rows, stop_guard=section.guard, stops=leaps,
-                                                 strict_entry=strict_entry, friction=friction)
     evs, n = eng.events()
     if n > len(evs):
         return None          # more events than the log keeps: the CasADi path records them all
@@ -196,12 +201,13 @@ def _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_en
         events.append(Event(e["t"], name, e["phase"], e["next_phase"], e["x_minus"], e["x_plus"], pe, e["work"]))
         if e["guard"] == section.guard and e["outcome"] == "completed":
             count += 1
+    t_end = events[-1].t if events else 0.0
     if outcome == "completed":
         message = ""
     elif outcome == "section_not_reached":
         message = f"guard {section.guard} was not reached in {20 * max(leaps, 1) + 20} events"
     else:
-        message = Simulator._outcome_message(outcome, phase, t_end)
+        message = Simulator._outcome_message(outcome, events[-1].phase if events else section.phase, t_end)
     resample = None
     if record:
         def resample():
@@ -211,8 +217,6 @@ def _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_en
     tr = CompiledTrajectory(events, outcome, message, t_end, resample)
     if outcome != "completed":
         return MapResult(np.full(len(section.state_names), np.nan), tr, False, outcome, message)
-    last = events[-1]
-    s1 = section.wrap(np.array(section.from_state(last.x_plus, last.p)).ravel())
     return MapResult(s1, tr, True, "completed", "")
 
 

@@ -708,6 +708,16 @@ int dsac_event_get(const dsac_workspace* ws, int i, casadi_real* t_work, int* id
 
 int dsac_event_count(const dsac_workspace* ws) { return ws->n_events; }
 
+int dsac_events_copy(const dsac_workspace* ws, int max, casadi_real* t_work, int* ids, casadi_real* x_minus,
+                           casadi_real* x_plus) {
+    int i, n = ws->n_events < DSAC_EVENT_LOG ? ws->n_events : DSAC_EVENT_LOG;
+    if (n > max) n = max;
+    for (i = 0; i < n; i++)
+        dsac_event_get(ws, i, t_work + 2 * i, ids + 4 * i, x_minus + i * DSAC_NX_MAX,
+                             x_plus + i * DSAC_NX_MAX);
+    return n;
+}
+
 int dsac_final_state(const dsac_workspace* ws, casadi_real* t, casadi_real* x) {
     int i;
     *t = ws->t;

@@ -193,6 +193,9 @@ void dsac_batch_map(dsac_workspace* ws, const dsac_options* opt, int section, lo
  * returns 0, or -1 when i is not logged */
 int dsac_event_get(const dsac_workspace* ws, int i, casadi_real* t_work, int* ids, casadi_real* x_minus,
                          casadi_real* x_plus);
+/* the first min(max, logged) events into arrays of 2, 4, NX_MAX and NX_MAX per event; returns how many */
+int dsac_events_copy(const dsac_workspace* ws, int max, casadi_real* t_work, int* ids, casadi_real* x_minus,
+                           casadi_real* x_plus);
 /* events of the last call (also those past the log) */
 int dsac_event_count(const dsac_workspace* ws);
 /* the state at the end of the last call: returns its phase; t and x (nx of that phase) */

@@ -498,6 +498,16 @@ int dtar_event_get(const dtar_workspace* ws, int i, casadi_real* t_work, int* id
 
 int dtar_event_count(const dtar_workspace* ws) { return ws->n_events; }
 
+int dtar_events_copy(const dtar_workspace* ws, int max, casadi_real* t_work, int* ids, casadi_real* x_minus,
+                           casadi_real* x_plus) {
+    int i, n = ws->n_events < DTAR_EVENT_LOG ? ws->n_events : DTAR_EVENT_LOG;
+    if (n > max) n = max;
+    for (i = 0; i < n; i++)
+        dtar_event_get(ws, i, t_work + 2 * i, ids + 4 * i, x_minus + i * DTAR_NX_MAX,
+                             x_plus + i * DTAR_NX_MAX);
+    return n;
+}
+
 int dtar_final_state(const dtar_workspace* ws, casadi_real* t, casadi_real* x) {
     int i;
     *t = ws->t;

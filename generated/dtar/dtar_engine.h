@@ -169,6 +169,9 @@ int dtar_simulate(dtar_workspace* ws, const dtar_options* opt, int phase,
  * returns 0, or -1 when i is not logged */
 int dtar_event_get(const dtar_workspace* ws, int i, casadi_real* t_work, int* ids, casadi_real* x_minus,
                          casadi_real* x_plus);
+/* the first min(max, logged) events into arrays of 2, 4, NX_MAX and NX_MAX per event; returns how many */
+int dtar_events_copy(const dtar_workspace* ws, int max, casadi_real* t_work, int* ids, casadi_real* x_minus,
+                           casadi_real* x_plus);
 /* events of the last call (also those past the log) */
 int dtar_event_count(const dtar_workspace* ws);
 /* the state at the end of the last call: returns its phase; t and x (nx of that phase) */

@@ -702,6 +702,16 @@ int parkourbot_event_get(const parkourbot_workspace* ws, int i, casadi_real* t_w
 
 int parkourbot_event_count(const parkourbot_workspace* ws) { return ws->n_events; }
 
+int parkourbot_events_copy(const parkourbot_workspace* ws, int max, casadi_real* t_work, int* ids, casadi_real* x_minus,
+                           casadi_real* x_plus) {
+    int i, n = ws->n_events < PARKOURBOT_EVENT_LOG ? ws->n_events : PARKOURBOT_EVENT_LOG;
+    if (n > max) n = max;
+    for (i = 0; i < n; i++)
+        parkourbot_event_get(ws, i, t_work + 2 * i, ids + 4 * i, x_minus + i * PARKOURBOT_NX_MAX,
+                             x_plus + i * PARKOURBOT_NX_MAX);
+    return n;
+}
+
 int parkourbot_final_state(const parkourbot_workspace* ws, casadi_real* t, casadi_real* x) {
     int i;
     *t = ws->t;

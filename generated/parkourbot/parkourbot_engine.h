@@ -190,6 +190,9 @@ void parkourbot_batch_map(parkourbot_workspace* ws, const parkourbot_options* op
  * returns 0, or -1 when i is not logged */
 int parkourbot_event_get(const parkourbot_workspace* ws, int i, casadi_real* t_work, int* ids, casadi_real* x_minus,
                          casadi_real* x_plus);
+/* the first min(max, logged) events into arrays of 2, 4, NX_MAX and NX_MAX per event; returns how many */
+int parkourbot_events_copy(const parkourbot_workspace* ws, int max, casadi_real* t_work, int* ids, casadi_real* x_minus,
+                           casadi_real* x_plus);
 /* events of the last call (also those past the log) */
 int parkourbot_event_count(const parkourbot_workspace* ws);
 /* the state at the end of the last call: returns its phase; t and x (nx of that phase) */

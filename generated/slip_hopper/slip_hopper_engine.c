@@ -701,6 +701,16 @@ int slip_hopper_event_get(const slip_hopper_workspace* ws, int i, casadi_real* t
 
 int slip_hopper_event_count(const slip_hopper_workspace* ws) { return ws->n_events; }
 
+int slip_hopper_events_copy(const slip_hopper_workspace* ws, int max, casadi_real* t_work, int* ids, casadi_real* x_minus,
+                           casadi_real* x_plus) {
+    int i, n = ws->n_events < SLIP_HOPPER_EVENT_LOG ? ws->n_events : SLIP_HOPPER_EVENT_LOG;
+    if (n > max) n = max;
+    for (i = 0; i < n; i++)
+        slip_hopper_event_get(ws, i, t_work + 2 * i, ids + 4 * i, x_minus + i * SLIP_HOPPER_NX_MAX,
+                             x_plus + i * SLIP_HOPPER_NX_MAX);
+    return n;
+}
+
 int slip_hopper_final_state(const slip_hopper_workspace* ws, casadi_real* t, casadi_real* x) {
     int i;
     *t = ws->t;

@@ -189,6 +189,9 @@ void slip_hopper_batch_map(slip_hopper_workspace* ws, const slip_hopper_options*
  * returns 0, or -1 when i is not logged */
 int slip_hopper_event_get(const slip_hopper_workspace* ws, int i, casadi_real* t_work, int* ids, casadi_real* x_minus,
                          casadi_real* x_plus);
+/* the first min(max, logged) events into arrays of 2, 4, NX_MAX and NX_MAX per event; returns how many */
+int slip_hopper_events_copy(const slip_hopper_workspace* ws, int max, casadi_real* t_work, int* ids, casadi_real* x_minus,
+                           casadi_real* x_plus);
 /* events of the last call (also those past the log) */
 int slip_hopper_event_count(const slip_hopper_workspace* ws);
 /* the state at the end of the last call: returns its phase; t and x (nx of that phase) */
