@@ -29,6 +29,11 @@ DEFAULT_RTOL = 1e-8
 DEFAULT_ATOL = 1e-10
 MAX_REFINEMENT = 16
 VERIFY_FACTOR = 1e-2       # the reference integration runs this much tighter than rtol/atol
+MAX_REFERENCE_EVALUATIONS = 200_000   # vector-field calls of one reference run (bounded work)
+
+
+class _Budget(Exception):
+    pass
 
 
 class AccuracyError(NoOrbit):
@@ -60,10 +65,20 @@ def reference_map(model: Model, section: Section, s, p, leaps=1, controls=None, 
     phase = section.phase
     stop = section.guard
     clock = desc.get("clock")
-    t, count, names = 0.0, 0, []
+    names: list = []
     max_events = max_events or 20 * leaps + 20
     scale_t = float(_vec(model.f("scales")(p_cur))[1])
-    first = True
+    budget = [MAX_REFERENCE_EVALUATIONS]
+    try:
+        return _reference_events(model, section, desc, G, sched, p_cur, x, phase, stop, clock, leaps, max_events,
+                                 scale_t, strict_entry, rtol, atol, points, names, budget)
+    except _Budget:
+        return None, "step_limit_reached", names
+
+
+def _reference_events(model, section, desc, G, sched, p_cur, x, phase, stop, clock, leaps, max_events, scale_t,
+                      strict_entry, rtol, atol, points, names, budget):
+    t, count, first = 0.0, 0, True
     for _ in range(max_events):
         hit = None
         guards = [g for g, gd in G.items() if gd["phase"] == phase and not (gd["next"] == gd["phase"] and g != stop)]
@@ -76,6 +91,9 @@ def reference_map(model: Model, section: Section, s, p, leaps=1, controls=None, 
         n = len(x)
 
         def f(_t, z, rhs=rhs, p=p_cur):
+            budget[0] -= 1
+            if budget[0] < 0:
+                raise _Budget
             return _vec(rhs(z, p))
         tmax = model.functions.get(f"{phase}_max_duration")
         T = float(tmax(p_cur)) if tmax is not None else 200.0 * scale_t

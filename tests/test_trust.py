@@ -371,3 +371,19 @@ def test_simulation_accuracy_report_flags_the_fast_spec(fast_dsac):
     assert max(reports["shipped"]["section_point_differences"]) < 1e-9
     assert not reports["fast"]["within_tolerance"] and reports["fast"]["first_leap_outside_tolerance"] == 1
     assert max(reports["fast"]["section_point_differences"]) > 10 * max(reports["shipped"]["section_point_differences"])
+
+
+def test_work_bounds_end_with_named_outcomes(dsac, monkeypatch):
+    """A phase that would need more steps than the bound ends with step_limit_reached, in the
+    fixed-step simulator and in the reference integration (bounds lowered to make it so)."""
+    from climb.planner import accuracy, hybrid
+    from climb.planner.poincare import Section, poincare_map
+    p = dsac.with_params(DSAC_SET)
+    sec = Section(dsac, "release")
+    assert poincare_map(dsac, sec, DSAC_GUESS, p).ok
+    monkeypatch.setattr(hybrid, "MAX_STEPS_PER_PHASE", 8)
+    r = poincare_map(dsac, sec, DSAC_GUESS, p)
+    assert not r.ok and r.outcome == "step_limit_reached" and np.all(np.isnan(r.s))
+    monkeypatch.setattr(accuracy, "MAX_REFERENCE_EVALUATIONS", 50)
+    img, outcome, _ = accuracy.reference_map(dsac, sec, DSAC_GUESS, p)
+    assert img is None and outcome == "step_limit_reached"
