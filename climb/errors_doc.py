@@ -30,7 +30,7 @@ def error_classes():
     for name in MODULES:
         mod = importlib.import_module(name)
         for _n, cls in inspect.getmembers(mod, inspect.isclass):
-            if issubclass(cls, BaseException) and cls.__module__ == mod.__name__:
+            if issubclass(cls, BaseException) and cls.__module__ == mod.__name__ and not cls.__name__.startswith("_"):
                 out.append((cls, name))
     return out
 
