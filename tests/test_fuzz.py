@@ -253,3 +253,25 @@ def test_random_maps_give_an_image_or_a_named_outcome(name):
         else:
             assert np.all(np.isnan(res.images[0]))
     check()
+
+
+_GUESS_ITEM = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr),
+                        st.floats(0.5, 2.0).map(repr),
+                        st.sampled_from(["", "x", "1e400", "-1", "0", "1,1", "nan", "1 2", "1;2"]))
+
+
+@fuzz(40)
+@given(_GUESS_ITEM)
+def test_cli_guess_values_end_in_a_result_an_outcome_or_one_line(value):
+    """simulate --guess with arbitrary values: exit 0, exit 4 (a named outcome) or exit 2, one line."""
+    assume("\x00" not in value)
+    rc, so, se = _run(["simulate", "slip_hopper", "--leaps", "1", "--guess", value, "--json"])
+    assert rc in (0, 2, 4), (rc, se)
+    assert "Traceback" not in se
+    if rc != 0:
+        lines = [ln for ln in se.splitlines() if ln.strip()]
+        assert len(lines) == 1 and lines[0].startswith("climb: error:"), se
+    if rc in (0, 4):
+        import json
+        obj = json.loads(so)
+        assert obj["outcome"] in _known_outcomes()
