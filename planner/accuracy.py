@@ -60,8 +60,10 @@ def reference_map(model: Model, section: Section, s, p, leaps=1, controls=None, 
     """
     desc, G = model.desc, model.desc["guards"]
     sched = _schedule(model, p, controls, changes)
-    p_cur = sched(-1) if controls else sched(0)
-    x = _vec(section.to_state(s, p_cur))
+    # as poincare_map: the section point belongs to the last control of the cycle, the
+    # flow of leap 0 to the first
+    x = _vec(section.to_state(s, sched(-1) if controls else sched(0)))
+    p_cur = np.asarray(sched(0), dtype=float)
     phase = section.phase
     stop = section.guard
     clock = desc.get("clock")

@@ -210,6 +210,8 @@ def cli(tmp_path_factory):
     cases["bad_rtol"] = ["fixed-point", "dsac", "--rtol", "nan"]
     cases["verified_json"] = ["fixed-point", "dsac", "--set", "I1=1e-3", "--set", "omega=10", "--guess",
                               ",".join(map(str, DSAC_GUESS)), "--json"]
+    cases["controls_period2"] = ["fixed-point", "parkourbot", "--period", "2", "--set", "zeta0_hat_L=0.87",
+                                 "--set", "zeta0_hat_R=0.90", "--json"]
     res = run_cli_cases(cases)
     return res, marker
 
@@ -253,6 +255,11 @@ def test_cli_fixed_point_json_carries_its_accuracy(cli):
     assert 0 <= acc["error_over_tolerance"] <= 1.0
     assert acc["map_difference"] <= 1e-10 + 1e-8 * 3.5
     assert acc["multiplier_difference_at_half_step"] < 1e-6
+    # alternating per-leap controls (README example): the reference follows the same schedule
+    rc, so, se = res["controls_period2"]
+    assert rc == 0, se
+    acc = json.loads(so)["accuracy"]
+    assert acc["verified"] and acc["error_over_tolerance"] <= 1.0 and acc["step_refinement"] == 1
 
 
 # -- positive-definite mass matrix -------------------------------------------------------------
