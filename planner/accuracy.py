@@ -251,3 +251,38 @@ def verify_simulation(model: Model, section: Section, s0, p, section_points, out
         "within_tolerance": bool(first_bad is None and ref_outcome == outcome and len(ref_points) == len(section_points)),
         "first_leap_outside_tolerance": None if first_bad is None else first_bad + 1,
     }
+
+
+def verify_batch(model: Model, section, S, P, result, sample: int = 8, leaps: int = 1, strict_entry=True,
+                 rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL) -> dict:
+    """The accuracy of a batch_map result, from the reference integration of a sample of it.
+
+    Mass consumers (basins, sweeps) map thousands of points; re-integrating all of them would
+    cost more than the maps, so an evenly spread, deterministic sample of the rows is checked:
+    completed rows against the reference image, failed rows against the reference outcome.
+    """
+    section = section if isinstance(section, Section) else Section(model, section)
+    S = np.atleast_2d(np.asarray(S, dtype=float))
+    P = model.params if P is None else np.asarray(P, dtype=float)
+    P = np.broadcast_to(np.atleast_2d(P), (S.shape[0], len(model.param_names)))
+    rows = np.unique(np.linspace(0, S.shape[0] - 1, min(sample, S.shape[0])).round().astype(int))
+    worst, agree, checked = 0.0, 0, []
+    for i in rows:
+        if not (np.all(np.isfinite(S[i])) and np.all(np.isfinite(P[i]))):
+            continue
+        try:
+            ref, outcome, _ = reference_map(model, section, S[i], P[i], leaps=leaps, strict_entry=strict_entry,
+                                            rtol=rtol * VERIFY_FACTOR, atol=atol * VERIFY_FACTOR)
+        except NoOrbit as exc:
+            ref, outcome = None, f"reference_failed: {exc}"
+        got = result.outcomes[i]
+        row = {"row": int(i), "outcome": got, "reference_outcome": outcome}
+        if ref is not None and got == "completed":
+            row["error_over_tolerance"] = _relative_error(section, result.images[i], ref, rtol, atol)
+            worst = max(worst, row["error_over_tolerance"])
+        ok = (got == outcome) and row.get("error_over_tolerance", 0.0) <= 1.0
+        agree += int(ok)
+        checked.append(row)
+    return {"method": "reference re-integration (scipy solve_ivp DOP853, scipy event location) of a sample of rows",
+            "engine": result.engine, "rtol": rtol, "atol": atol, "rows_checked": len(checked),
+            "rows_agreeing": agree, "max_error_over_tolerance": worst, "rows": checked}

@@ -394,3 +394,19 @@ def test_work_bounds_end_with_named_outcomes(dsac, monkeypatch):
     monkeypatch.setattr(accuracy, "MAX_REFERENCE_EVALUATIONS", 50)
     img, outcome, _ = accuracy.reference_map(dsac, sec, DSAC_GUESS, p)
     assert img is None and outcome == "step_limit_reached"
+
+
+def test_batch_accuracy_sample(fast_dsac):
+    """verify_batch: the shipped model's batch agrees with the reference on every sampled row;
+    the ten-times-too-long step is flagged at a tight tolerance."""
+    from climb.planner.accuracy import verify_batch
+    from climb.planner.batch import batch_map
+    S = np.array([DSAC_GUESS, [0.47, -2.3, 3.4], [0.5, -2.5, 3.6], [0.4708, -48.0, 3.5]])
+    out = {}
+    for label, m in (("shipped", model("dsac")), ("fast", fast_dsac)):
+        p = m.with_params(DSAC_SET)
+        res = batch_map(m, "release", S, p)
+        out[label] = verify_batch(m, "release", S, p, res, sample=4, rtol=1e-10, atol=1e-12)
+    assert out["shipped"]["rows_checked"] == 4 and out["shipped"]["rows_agreeing"] == 4
+    assert "fell_back_to_takeoff_wall" in {r["outcome"] for r in out["shipped"]["rows"]}   # outcomes compared too
+    assert out["fast"]["max_error_over_tolerance"] > 1 and out["fast"]["rows_agreeing"] < 4
