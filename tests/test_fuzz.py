@@ -9,7 +9,8 @@
 * random section points and parameters (within the admissible ranges) for every model's map:
   an image or a named outcome listed in docs/errors.md, never an exception, never a hang.
 
-Examples are derandomized (the same in every CI run); about 2200 in all.
+Examples are derandomized (the same in every CI run); about 2300 in all; `--full` derives
+40 loadable mutated specs instead of 3.
 """
 from __future__ import annotations
 
@@ -275,3 +276,33 @@ def test_cli_guess_values_end_in_a_result_an_outcome_or_one_line(value):
         import json
         obj = json.loads(so)
         assert obj["outcome"] in _known_outcomes()
+
+
+def test_mutated_specs_that_load_also_derive_or_fail_in_one_line(tmp_path_factory, full):
+    """The derivation after a successful load: files written, or one SpecError/NondimError line.
+    (--full: 40 loadable mutants; default: 3, a derivation takes seconds.)"""
+    from climb.modelgen.emit import write_spec
+    from climb.modelgen.nondim import NondimError
+    d = tmp_path_factory.mktemp("derive")
+    derived = []
+
+    @fuzz(400 if full else 30)
+    @given(mutated_spec())
+    def check(case):
+        name, op, text = case
+        if len(derived) >= (40 if full else 3):
+            return
+        path = d / f"{name}.toml"
+        path.write_text(text, encoding="utf-8", errors="surrogatepass")
+        try:
+            load_spec(path)
+        except SpecError:
+            return
+        try:
+            written = write_spec(path, d / "out")
+        except (SpecError, NondimError) as exc:
+            assert "\n" not in str(exc) and str(exc).startswith(f"{path.name}: ")
+            written = None
+        derived.append((op, written))
+    check()
+    assert derived, "no mutant loaded"
