@@ -210,6 +210,8 @@ def cli(tmp_path_factory):
     cases["bad_rtol"] = ["fixed-point", "dsac", "--rtol", "nan"]
     cases["verified_json"] = ["fixed-point", "dsac", "--set", "I1=1e-3", "--set", "omega=10", "--guess",
                               ",".join(map(str, DSAC_GUESS)), "--json"]
+    cases["controls_period2"] = ["fixed-point", "parkourbot", "--period", "2", "--set", "zeta0_hat_L=0.87",
+                                 "--set", "zeta0_hat_R=0.90", "--json"]
     res = run_cli_cases(cases)
     return res, marker
 
@@ -253,6 +255,11 @@ def test_cli_fixed_point_json_carries_its_accuracy(cli):
     assert 0 <= acc["error_over_tolerance"] <= 1.0
     assert acc["map_difference"] <= 1e-10 + 1e-8 * 3.5
     assert acc["multiplier_difference_at_half_step"] < 1e-6
+    # alternating per-leap controls (README example): the reference follows the same schedule
+    rc, so, se = res["controls_period2"]
+    assert rc == 0, se
+    acc = json.loads(so)["accuracy"]
+    assert acc["verified"] and acc["error_over_tolerance"] <= 1.0 and acc["step_refinement"] == 1
 
 
 # -- positive-definite mass matrix -------------------------------------------------------------
@@ -371,3 +378,35 @@ def test_simulation_accuracy_report_flags_the_fast_spec(fast_dsac):
     assert max(reports["shipped"]["section_point_differences"]) < 1e-9
     assert not reports["fast"]["within_tolerance"] and reports["fast"]["first_leap_outside_tolerance"] == 1
     assert max(reports["fast"]["section_point_differences"]) > 10 * max(reports["shipped"]["section_point_differences"])
+
+
+def test_work_bounds_end_with_named_outcomes(dsac, monkeypatch):
+    """A phase that would need more steps than the bound ends with step_limit_reached, in the
+    fixed-step simulator and in the reference integration (bounds lowered to make it so)."""
+    from climb.planner import accuracy, hybrid
+    from climb.planner.poincare import Section, poincare_map
+    p = dsac.with_params(DSAC_SET)
+    sec = Section(dsac, "release")
+    assert poincare_map(dsac, sec, DSAC_GUESS, p).ok
+    monkeypatch.setattr(hybrid, "MAX_STEPS_PER_PHASE", 8)
+    r = poincare_map(dsac, sec, DSAC_GUESS, p)
+    assert not r.ok and r.outcome == "step_limit_reached" and np.all(np.isnan(r.s))
+    monkeypatch.setattr(accuracy, "MAX_REFERENCE_EVALUATIONS", 50)
+    img, outcome, _ = accuracy.reference_map(dsac, sec, DSAC_GUESS, p)
+    assert img is None and outcome == "step_limit_reached"
+
+
+def test_batch_accuracy_sample(fast_dsac):
+    """verify_batch: the shipped model's batch agrees with the reference on every sampled row;
+    the ten-times-too-long step is flagged at a tight tolerance."""
+    from climb.planner.accuracy import verify_batch
+    from climb.planner.batch import batch_map
+    S = np.array([DSAC_GUESS, [0.47, -2.3, 3.4], [0.5, -2.5, 3.6], [0.4708, -48.0, 3.5]])
+    out = {}
+    for label, m in (("shipped", model("dsac")), ("fast", fast_dsac)):
+        p = m.with_params(DSAC_SET)
+        res = batch_map(m, "release", S, p)
+        out[label] = verify_batch(m, "release", S, p, res, sample=4, rtol=1e-10, atol=1e-12)
+    assert out["shipped"]["rows_checked"] == 4 and out["shipped"]["rows_agreeing"] == 4
+    assert "fell_back_to_takeoff_wall" in {r["outcome"] for r in out["shipped"]["rows"]}   # outcomes compared too
+    assert out["fast"]["max_error_over_tolerance"] > 1 and out["fast"]["rows_agreeing"] < 4
