@@ -1,27 +1,543 @@
-"""Natural-parameter continuation of periodic orbits.
+"""Pseudo-arclength continuation of periodic orbits of section maps, with bifurcation
+detection, location and branch switching.
 
-A gait whose basin is small (the DSAC at the Table 3.1 defaults lies next to the
-zero-length-stance boundary) is hard to find from a blind search, but easy to
-follow from a parameter value where it is found: step the parameter towards the
-target and use the previous orbit (extrapolated by a secant) as the next guess.
+The unknowns are y = (z, lambda): z the shooting unknowns of a period-k orbit (section point
+and phase durations, planner.poincare.Shooting) and lambda the continued parameter or group.
+A step is Keller's: predictor y + ds t along the unit tangent t (the null vector of
+[dr/dz | dr/dlambda]), corrector Newton on r(z, lambda) = 0, t . (y - y_pred) = 0. dr/dz is
+the exact shooting Jacobian (CasADi AD through the Runge-Kutta flows and saltation); dr/dlambda
+is a central difference of the same residual (error ~1e-10, far below what the tangent needs).
+
+Test functions along the branch, from the exact monodromy's multipliers mu_i:
+  period doubling  prod (1 + mu_i)            (a real multiplier through -1)
+  fold             prod (mu_i - 1)            (a real multiplier through +1)
+  Neimark-Sacker   prod_{i<j} (mu_i mu_j - 1) (a complex pair through the unit circle;
+                                               a real pair with mu_i mu_j = 1 is rejected)
+A sign change between two points is located by Brent's method on the step length from the
+earlier point (each trial a full corrector solve), so folds in lambda are located as well.
+A border collision (the event sequence of the shooting system stops being the one the
+event-located simulation gives: a stance shrinking to zero length, a guard reached
+tangentially or another guard reached first) is located the same way on "the orbit verifies".
+
+Branch switching at a period doubling: the period-2k shooting system at the located point
+has a two-dimensional null space (the lifted period-k tangent and the flip direction); the
+period-2k branch leaves along the part orthogonal to the period-k tangent, followed in both
+directions. The doubling is supercritical when the period-2k orbits exist on the side where
+the period-k orbit has lost stability, subcritical otherwise.
+
+Problems are objects with evaluate/verify/doubled (ShootingProblem for a generated model,
+MapProblem for an explicit map, which the tests use for analytic examples).
 """
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import dataclass, field
 
-from .poincare import NoOrbit, find_fixed_point
+import numpy as np
+from scipy import optimize
+
+from .hybrid import Simulator
+from .model import ModelError
+from .poincare import NoOrbit, Section, Shooting, _sequence_of, find_fixed_point, orbit_at, poincare_map
+
+BIFURCATION_TYPES = ("period_doubling", "fold", "neimark_sacker", "border_collision")
+
+
+# -- problems ---------------------------------------------------------------------------------
+class ShootingProblem:
+    """Period-k orbits of a generated model's section map, continued in one parameter or group."""
+
+    def __init__(self, model, section, p, name, period, sequence, controls=None, strict_entry=True):
+        if name not in model.param_names and name not in model.group_names:
+            valid = model.param_names + [g for g in model.group_names if g not in model.param_names]
+            raise ModelError(f"unknown parameter '{name}' for model {model.name} (valid: {', '.join(valid)})")
+        if controls and any(name in c for c in controls):
+            raise ModelError(f"'{name}' is set per leap by the controls; continue another parameter")
+        self.model, self.p, self.name, self.period = model, np.asarray(p, float), name, period
+        self.section = section if isinstance(section, Section) else Section(model, section)
+        self.sequence, self.controls = sequence, controls
+        self.ns = len(self.section.state_names)
+        self.n = self.ns + len(sequence)
+        self.sim = Simulator(model, strict_entry=strict_entry)
+        self.strict_entry = strict_entry
+
+    def params(self, lam):
+        return self.model.with_params({self.name: float(lam)}, base=self.p)
+
+    def _shooting(self, lam):
+        return Shooting(self.model, self.section, self.params(lam), self.controls, self.sequence, self.period)
+
+    def residual(self, z, lam):
+        sh = self._shooting(lam)
+        r, J = sh.residual(np.array(z, dtype=float))
+        return r, J, sh.monodromy
+
+    def evaluate(self, z, lam):
+        """(r, dr/dz, dr/dlambda, monodromy) at (z, lambda)."""
+        r, J, mono = self.residual(z, lam)
+        h = 1e-6 * max(1.0, abs(lam))
+        rp = self.residual(z, lam + h)[0]
+        rm = self.residual(z, lam - h)[0]
+        return r, J, (rp - rm) / (2 * h), mono
+
+    def point(self, z):
+        return self.section.wrap(z[:self.ns])
+
+    def durations(self, z):
+        return np.asarray(z[self.ns:])
+
+    def verify(self, z, lam, mono):
+        """The Orbit (event-located simulation agrees with the shooting solution), or raise NoOrbit."""
+        T = self.durations(z)
+        if np.any(T <= 0):
+            j = int(np.argmin(T))
+            raise NoOrbit(f"the {self.sequence[j][0]} phase before guard {self.sequence[j][1]} shrinks to zero length")
+        return orbit_at(self.model, self.section, self.point(z), self.params(lam), self.period, self.controls,
+                        self.sim, expected=self.sequence, durations=T, monodromy_matrix=mono)
+
+    def normalise(self, z):
+        z = np.array(z, dtype=float)
+        z[:self.ns] = self.section.wrap(z[:self.ns])
+        return z
+
+    def doubled(self):
+        k = self.period
+        seq2 = list(self.sequence) + [(ph, g, leap + k) for ph, g, leap in self.sequence]
+        return ShootingProblem(self.model, self.section, self.p, self.name, 2 * k, seq2, self.controls,
+                               self.strict_entry)
+
+    def lift(self, z):
+        """Shooting unknowns of the same orbit seen as period 2k."""
+        return np.r_[z[:self.ns], z[self.ns:], z[self.ns:]]
+
+    def iterate_point(self, z, lam, leaps):
+        """Section point after `leaps` maps (for telling a period-2k orbit from a period-k one)."""
+        r = poincare_map(self.model, self.section, self.point(z), self.params(lam), leaps=leaps,
+                         controls=self.controls, sim=self.sim)
+        return r.s
+
+    def gap(self, a, b):
+        return float(np.linalg.norm(self.section.diff(a, b)))
+
+
+class MapProblem:
+    """Period-k points of an explicit map x -> f(x, lambda) with Jacobian df(x, lambda) and
+    parameter derivative dfl(x, lambda) (analytic examples; no model needed)."""
+
+    def __init__(self, f, df, dfl, period=1, name="lambda"):
+        self.f, self.df, self.dfl, self.period, self.name = f, df, dfl, period, name
+
+    def evaluate(self, z, lam):
+        x = np.array(z, dtype=float)
+        n = len(x)
+        M = np.eye(n)
+        dl = np.zeros(n)
+        for _ in range(self.period):
+            A = np.atleast_2d(self.df(x, lam))
+            dl = A @ dl + np.atleast_1d(self.dfl(x, lam))
+            M = A @ M
+            x = np.atleast_1d(self.f(x, lam)).astype(float)
+        return x - z, M - np.eye(n), dl, M
+
+    def point(self, z):
+        return np.array(z, dtype=float)
+
+    def verify(self, z, lam, mono):
+        return None
+
+    def normalise(self, z):
+        return np.array(z, dtype=float)
+
+    def doubled(self):
+        return MapProblem(self.f, self.df, self.dfl, 2 * self.period, self.name)
+
+    def lift(self, z):
+        return np.array(z, dtype=float)
+
+    def iterate_point(self, z, lam, leaps):
+        x = np.array(z, dtype=float)
+        for _ in range(leaps):
+            x = np.atleast_1d(self.f(x, lam)).astype(float)
+        return x
+
+    def gap(self, a, b):
+        return float(np.linalg.norm(np.asarray(a) - np.asarray(b)))
+
+
+# -- results ----------------------------------------------------------------------------------
+@dataclass
+class BranchPoint:
+    value: float
+    z: np.ndarray
+    tangent: np.ndarray
+    multipliers: np.ndarray
+    orbit: object = None               # planner.poincare.Orbit for model problems
+    monodromy: np.ndarray = field(repr=False, default=None)
+
+    @property
+    def max_abs_multiplier(self):
+        return float(np.max(np.abs(self.multipliers))) if len(self.multipliers) else 0.0
+
+    @property
+    def stable(self):
+        return self.max_abs_multiplier < 1.0
+
+
+@dataclass
+class Bifurcation:
+    type: str
+    value: float
+    period: int
+    criticality: str | None
+    detail: str
+    point: BranchPoint = field(repr=False, default=None)
+
+
+@dataclass
+class Branch:
+    period: int
+    points: list
+    bifurcations: list
+    end: str                           # why the branch stopped
+    problem: object = field(repr=False, default=None)
+
+
+def _multipliers(mono):
+    mu = np.linalg.eigvals(np.atleast_2d(mono))
+    return mu[np.argsort(-np.abs(mu))]
+
+
+def test_functions(mu):
+    """(period doubling, fold, Neimark-Sacker) test functions of a multiplier set."""
+    mu = np.asarray(mu, dtype=complex)
+    pd = float(np.real(np.prod(1.0 + mu)))
+    fold = float(np.real(np.prod(mu - 1.0)))
+    ns = 1.0
+    for i in range(len(mu)):
+        for j in range(i + 1, len(mu)):
+            ns *= mu[i] * mu[j] - 1.0
+    return pd, fold, float(np.real(ns))
+
+
+# -- the continuation -----------------------------------------------------------------------------
+class Continuation:
+    """Pseudo-arclength continuation of one problem over lambda in [lo, hi]."""
+
+    def __init__(self, problem, lo, hi, ds=None, ds_min=None, ds_max=None, max_points=400, tol=1e-10,
+                 locate_tol=1e-9, progress=None):
+        self.pb = problem
+        self.lo, self.hi = float(min(lo, hi)), float(max(lo, hi))
+        width = self.hi - self.lo
+        self.ds_max = ds_max or width / 25
+        self.ds = ds or self.ds_max / 2
+        self.ds_min = ds_min or width * 1e-7
+        self.max_points = max_points
+        self.tol = tol
+        self.locate_tol = locate_tol
+        self.progress = progress
+
+    # one corrector solve -----------------------------------------------------------------
+    def correct(self, y0, t0, ds, max_iterations=12):
+        """Point on the branch in the hyperplane t0 . (y - y0 - ds t0) = 0, or None."""
+        pb = self.pb
+        y = y0 + ds * t0
+        yp = y.copy()
+        for _ in range(max_iterations):
+            z, lam = y[:-1], y[-1]
+            try:
+                r, J, rl, mono = pb.evaluate(z, lam)
+            except (ModelError, ValueError, np.linalg.LinAlgError):
+                return None
+            g = float(t0 @ (y - yp))
+            F = np.r_[r, g]
+            if not np.all(np.isfinite(F)):
+                return None
+            A = np.vstack([np.c_[J, rl], t0])
+            if np.max(np.abs(F)) <= self.tol:
+                return self._point(y, A, t0, mono)
+            try:
+                dy = np.linalg.solve(A, -F)
+            except np.linalg.LinAlgError:
+                return None
+            y = y + dy
+            if not np.all(np.isfinite(y)):
+                return None
+        r, J, rl, mono = pb.evaluate(y[:-1], y[-1])
+        if np.max(np.abs(np.r_[r, t0 @ (y - yp)])) <= self.tol * 10:
+            return self._point(y, np.vstack([np.c_[J, rl], t0]), t0, mono)
+        return None
+
+    def _point(self, y, A, t_prev, mono):
+        # tangent: [J | r_lambda] t = 0 with t_prev . t = 1 (keeps the orientation)
+        rhs = np.zeros(len(y))
+        rhs[-1] = 1.0
+        try:
+            t = np.linalg.solve(A, rhs)
+        except np.linalg.LinAlgError:
+            t = t_prev.copy()
+        t /= np.linalg.norm(t)
+        return BranchPoint(float(y[-1]), self.pb.normalise(y[:-1]), t, _multipliers(mono), monodromy=mono)
+
+    def _verified(self, pt):
+        """(point with its orbit, None) or (None, reason)."""
+        try:
+            pt.orbit = self.pb.verify(pt.z, pt.value, pt.monodromy)
+        except NoOrbit as exc:
+            return None, str(exc)
+        return pt, None
+
+    def _trial(self, prev, ds):
+        pt = self.correct(np.r_[prev.z, prev.value], prev.tangent, ds)
+        if pt is None:
+            return None, "the corrector did not converge"
+        return self._verified(pt)
+
+    # locating ---------------------------------------------------------------------------------
+    def _locate(self, prev, ds, func):
+        """Brent on the step length in (0, ds) for func(point) = 0."""
+        cache = {}
+
+        def h(s):
+            pt, why = self._trial(prev, s) if s > 0 else (prev, None)
+            if pt is None:
+                raise NoOrbit(why)
+            cache[s] = pt
+            return func(pt)
+        try:
+            s = optimize.brentq(h, 0.0, ds, xtol=self.locate_tol * max(1.0, ds), rtol=1e-13, maxiter=60)
+        except (NoOrbit, ValueError):
+            return None
+        return cache.get(s) or self._trial(prev, s)[0]
+
+    def _locate_border(self, prev, ds):
+        """Bisection on the step length for the last step at which the orbit still verifies."""
+        a, b = 0.0, ds
+        good, reason = prev, None
+        while b - a > self.locate_tol * max(1.0, ds):
+            m = 0.5 * (a + b)
+            pt, why = self._trial(prev, m)
+            if pt is None:
+                b, reason = m, why
+            else:
+                a, good = m, pt
+        return good, reason
+
+    # the loop ----------------------------------------------------------------------------------
+    def run(self, start: BranchPoint, period, skip_first=False):
+        """Follow the branch from `start` in the direction of start.tangent until it leaves
+        [lo, hi], is lost, or max_points."""
+        pts = [start]
+        bifs = []
+        ds = self.ds
+        end = "max_points"
+        tf_prev = test_functions(start.multipliers)
+        while len(pts) < self.max_points:
+            prev = pts[-1]
+            pt, why = self._trial(prev, ds)
+            if pt is None and why == "the corrector did not converge":
+                if ds > self.ds_min:
+                    ds *= 0.5
+                    continue
+                end = f"lost at {self.pb.name} = {prev.value:.8g}: {why}"
+                break
+            if pt is None:
+                # the event sequence changed somewhere in this step: a border collision
+                good, reason = self._locate_border(prev, ds)
+                if good is not prev:
+                    self._detect_between(prev, good, float(prev.tangent @ (np.r_[good.z, good.value]
+                                                                          - np.r_[prev.z, prev.value])),
+                                         tf_prev, test_functions(good.multipliers), bifs, period)
+                    pts.append(good)
+                bifs.append(Bifurcation("border_collision", good.value, period, None, reason or why, good))
+                end = f"border collision at {self.pb.name} = {good.value:.8g}: {reason or why}"
+                break
+            if self.progress is not None:
+                self.progress.step()
+            tf = test_functions(pt.multipliers)
+            first = skip_first and len(pts) == 1
+            if not first:
+                self._detect_between(prev, pt, ds, tf_prev, tf, bifs, period)
+            tf_prev = tf
+            pts.append(pt)
+            if not (self.lo <= pt.value <= self.hi):
+                end = "left the range"
+                break
+            ds = min(ds * 1.4, self.ds_max)
+        return Branch(period, pts, bifs, end, self.pb)
+
+    def _detect_between(self, prev, pt, ds, tf_a, tf_b, bifs, period):
+        kinds = ("period_doubling", "fold", "neimark_sacker")
+        for i, kind in enumerate(kinds):
+            if not (np.sign(tf_a[i]) != np.sign(tf_b[i]) and tf_a[i] != 0):
+                continue
+            at = self._locate(prev, ds, lambda q, i=i: test_functions(q.multipliers)[i])
+            if at is None:
+                at = pt
+            mu = at.multipliers
+            if kind == "neimark_sacker":
+                cplx = [m for m in mu if abs(m.imag) > 1e-6 and abs(abs(m) - 1) < 1e-4]
+                if not cplx:
+                    continue          # a neutral saddle (real mu_i mu_j = 1), not a bifurcation
+                detail = f"complex pair on the unit circle, arg {abs(np.angle(cplx[0])):.6g} rad"
+            elif kind == "period_doubling":
+                m = mu[np.argmin(np.abs(mu + 1))]
+                detail = f"multiplier {m.real:.8f} (others: {_fmt(mu, m)})"
+            else:
+                m = mu[np.argmin(np.abs(mu - 1))]
+                turn = abs(at.tangent[-1]) < 1e-3
+                detail = f"multiplier {m.real:.8f}" + ("; the branch turns back in the parameter" if turn else "")
+            bifs.append(Bifurcation(kind, at.value, period, None, detail, at))
+
+
+def _fmt(mu, skip):
+    rest = [m for m in mu if m is not skip and abs(m - skip) > 0]
+    return ", ".join(f"{m.real:.4g}{m.imag:+.4g}j" if abs(m.imag) > 1e-12 else f"{m.real:.4g}" for m in rest)
+
+
+# -- branch switching -----------------------------------------------------------------------------
+def switch_at_doubling(cont: Continuation, bif: Bifurcation, ds0=None):
+    """Start points (both directions) of the period-2k branch born at a located period doubling."""
+    pb1 = cont.pb
+    pb2 = pb1.doubled()
+    at = bif.point
+    z2 = pb2.lift(at.z)
+    r, J, rl, _mono = pb2.evaluate(z2, at.value)
+    A = np.c_[J, rl]
+    _u, sv, Vt = np.linalg.svd(A)
+    null = Vt[-2:].T                                  # two-dimensional at a doubling
+    t1 = np.r_[pb1.lift(at.tangent[:-1]), at.tangent[-1]]
+    t1 /= np.linalg.norm(t1)
+    # the part of the null space orthogonal to the lifted period-k tangent
+    c = null.T @ t1
+    v = null @ np.array([-c[1], c[0]])
+    v /= np.linalg.norm(v)
+    ds0 = ds0 or max(cont.ds_min * 10, 1e-3 * (cont.hi - cont.lo))
+    cont2 = Continuation(pb2, cont.lo, cont.hi, ds=cont.ds, ds_min=cont.ds_min, ds_max=cont.ds_max,
+                         max_points=cont.max_points, tol=cont.tol, locate_tol=cont.locate_tol,
+                         progress=cont.progress)
+    starts = []
+    y0 = np.r_[z2, at.value]
+    for sign in (+1.0, -1.0):
+        tv = sign * v
+        pt = None
+        for scale in (1.0, 3.0, 10.0, 0.3):
+            pt = cont2.correct(y0, tv, ds0 * scale)
+            if pt is None:
+                continue
+            # a genuine period-2k orbit: its point is not a period-k point
+            s = pb2.point(pt.z)
+            sk = pb1.iterate_point(pt.z[:len(at.z)] if isinstance(pb1, ShootingProblem) else pt.z, pt.value,
+                                   pb1.period)
+            if pb2.gap(s, sk) > 1e-8 * max(1.0, np.linalg.norm(s)):
+                break
+            pt = None
+        if pt is None:
+            continue
+        pt, _why = cont2._verified(pt)
+        if pt is not None:
+            # orient the tangent away from the bifurcation point
+            d = np.r_[pt.z, pt.value] - y0
+            if pt.tangent @ d < 0:
+                pt.tangent = -pt.tangent
+            starts.append(pt)
+    return cont2, starts
+
+
+def criticality(branch1: Branch, bif: Bifurcation, branches2):
+    """super/subcritical from the side of the doubling on which the period-2k orbits lie:
+    supercritical when they exist where the period-k orbit's critical multiplier is below -1."""
+    at = bif.value
+    side_unstable = None
+    for q in sorted(branch1.points, key=lambda q: abs(q.value - at)):
+        if abs(q.value - at) <= 1e-9 * max(1.0, abs(at)):
+            continue
+        real = [m.real for m in q.multipliers if abs(m.imag) < 1e-9]
+        if not real:
+            continue
+        crit = min(real, key=lambda m: abs(m + 1))
+        side_unstable = np.sign(q.value - at) * (1.0 if crit < -1 else -1.0)
+        break
+    sides = [np.sign(b.points[0].value - at) for b in branches2 if b.points]
+    if side_unstable is None or not sides or sides[0] == 0:
+        return None
+    return "supercritical" if sides[0] == side_unstable else "subcritical"
+
+
+# -- the one entry point ---------------------------------------------------------------------------
+def continue_branch(problem, z0, lam0, lo, hi, direction=0, switch=True, progress=None, max_points=400,
+                    ds_max=None):
+    """Continue the branch through (z0, lam0) over [lo, hi] in both directions (direction 0) or one
+    (+1 / -1), switch at period doublings; returns (branches, bifurcations)."""
+    cont = Continuation(problem, lo, hi, progress=progress, max_points=max_points, ds_max=ds_max)
+    n = len(z0)
+    r, J, rl, mono = problem.evaluate(np.asarray(z0, float), lam0)
+    A = np.c_[J, rl]
+    t = np.linalg.svd(A)[2][-1]
+    t = t if t[-1] >= 0 else -t
+    start = BranchPoint(float(lam0), problem.normalise(z0), t / np.linalg.norm(t), _multipliers(mono))
+    start, why = cont._verified(start)
+    if start is None:
+        raise NoOrbit(f"the starting orbit does not verify: {why}")
+    halves = []
+    for sgn in ((1, -1) if direction == 0 else (direction,)):
+        s = BranchPoint(start.value, start.z, sgn * start.tangent, start.multipliers, start.orbit)
+        halves.append(cont.run(s, problem.period if hasattr(problem, "period") else 1))
+    main = _join(halves)
+    branches = [main]
+    bifs = list(main.bifurcations)
+    if switch:
+        for b in [b for b in main.bifurcations if b.type == "period_doubling"]:
+            cont2, starts = switch_at_doubling(cont, b)
+            kids = []
+            for st in starts:
+                kids.append(cont2.run(st, cont2.pb.period, skip_first=True))
+            kids = [k for k in kids if len(k.points) > 1]
+            b.criticality = criticality(main, b, kids)
+            if not kids:
+                b.detail += "; no period-2k branch found from it"
+            for k in kids:
+                branches.append(k)
+                bifs.extend(k.bifurcations)
+    bifs.sort(key=lambda b: (b.period, b.value))
+    return branches, bifs
+
+
+def _join(halves):
+    if len(halves) == 1:
+        return halves[0]
+    a, b = halves
+    pts = list(reversed(b.points[1:])) + a.points
+    pts.sort(key=lambda q: q.value) if _monotone(pts) else None
+    return Branch(a.period, pts, b.bifurcations + a.bifurcations, f"{b.end}; {a.end}", a.problem)
+
+
+def _monotone(pts):
+    v = np.array([q.value for q in pts])
+    d = np.diff(v)
+    return bool(np.all(d >= 0) or np.all(d <= 0))
+
+
+def model_problem(model, section, p, name, period=1, guesses=None, controls=None, strict_entry=True):
+    """(ShootingProblem, z0, lambda0): the orbit at p found by shooting, ready to continue."""
+    section = section if isinstance(section, Section) else Section(model, section)
+    lam0 = float(p[model.param_index(name)]) if name in model.param_names else \
+        float(model.groups(p)[model.group_names.index(name)])
+    orbit = find_fixed_point(model, section.name, p, period=period, guesses=guesses, controls=controls,
+                             strict_entry=strict_entry)
+    r = poincare_map(model, section, orbit.points[0], p, leaps=period, controls=controls,
+                     sim=Simulator(model, strict_entry=strict_entry))
+    seq, durs = _sequence_of(r.trajectory, section)
+    pb = ShootingProblem(model, section, p, name, period, seq, controls, strict_entry)
+    return pb, np.r_[orbit.points[0], durs], lam0
 
 
 def continue_orbit(model, section, p, name, start, stop=None, steps=10, period=1, controls=None):
-    """Orbits from parameter `name` = start to stop (default: its value in p).
-
-    Returns the list of (value, Orbit); raises NoOrbit when the branch is lost,
-    naming the last value reached.
-    """
+    """Natural-parameter form kept for callers that want orbits at given values: orbits from
+    parameter `name` = start to stop (default: its value in p), found by pseudo-arclength
+    continuation and a final Newton at each value. Returns the list of (value, Orbit); raises
+    NoOrbit when the branch is lost, naming the last value reached."""
     target = float(p[model.param_index(name)]) if stop is None else float(stop)
     values = np.linspace(float(start), target, steps + 1)
     branch = []
-    guess = None
     for v in values:
         pv = model.with_params({name: v}, base=p)
         guesses = None
@@ -38,6 +554,32 @@ def continue_orbit(model, section, p, name, start, stop=None, steps=10, period=1
             where = f"{name} = {v:.6g}" + (f" (last orbit at {branch[-1][0]:.6g})" if branch else "")
             raise NoOrbit(f"continuation lost the orbit at {where}: {exc}") from None
         branch.append((float(v), orbit))
-        guess = orbit.points[0]
-    del guess
     return branch
+
+
+def branches_to_dict(model_name, parameter, branches, bifs, state_names=None):
+    """The JSON form of `climb continue`."""
+    def pt_dict(q):
+        d = {"value": q.value, "section_point": [float(v) for v in np.atleast_1d(_point_of(q))],
+             "multipliers": [[float(m.real), float(m.imag)] for m in q.multipliers],
+             "max_abs_multiplier": q.max_abs_multiplier, "stable": bool(q.stable)}
+        o = q.orbit
+        if o is not None:
+            d.update({"climb_per_leap": o.climb_per_leap, "work": o.work, "efficiency": o.efficiency,
+                      "mean_speed": o.climb_per_leap / (o.flight_time + o.stance_time)
+                      if (o.flight_time + o.stance_time) > 0 else None})
+        return d
+    return {
+        "model": model_name, "parameter": parameter,
+        **({"state_names": state_names} if state_names else {}),
+        "branches": [{"period": b.period, "end": b.end, "points": [pt_dict(q) for q in b.points]}
+                     for b in branches],
+        "bifurcations": [{"type": b.type, "value": b.value, "period": b.period, "criticality": b.criticality,
+                          "detail": b.detail} for b in bifs],
+    }
+
+
+def _point_of(q):
+    if q.orbit is not None and getattr(q.orbit, "points", None):
+        return q.orbit.points[0]
+    return q.z
