@@ -395,6 +395,78 @@ def cmd_bench(args):
         print(f"fixed point with exact multipliers (warm): {res['fixed_point_ms']:.1f} ms")
 
 
+# -- nonlinear analysis (issue 10): continue, sweep, reproduce ------------------------------
+def _range(text, what, step=False):
+    parts = text.split(":")
+    try:
+        vals = [float(v) for v in parts]
+    except ValueError:
+        raise CliError(f"{what} expects A:B{':STEP' if step else ''} with numbers, got '{text}'") from None
+    if len(vals) != (3 if step else 2) and not (step and len(vals) == 2):
+        raise CliError(f"{what} expects A:B{':STEP' if step else ''}, got '{text}'")
+    import math
+    if not all(math.isfinite(v) for v in vals) or vals[0] == vals[1]:
+        raise CliError(f"{what}: the ends must be finite and different, got '{text}'")
+    if step and len(vals) == 3 and not vals[2] > 0:
+        raise CliError(f"{what}: STEP must be positive, got '{text}'")
+    return vals
+
+
+def _param_value(m, p, name):
+    from climb.planner.model import ModelError
+    if name in m.param_names:
+        return float(p[m.param_index(name)])
+    if name in m.group_names:
+        return float(m.groups(p)[m.group_names.index(name)])
+    valid = m.param_names + [g for g in m.group_names if g not in m.param_names]
+    raise ModelError(f"unknown parameter '{name}' for model {m.name} (valid: {', '.join(valid)})")
+
+
+def cmd_continue(args):
+    from climb.planner.continuation import branches_to_dict, continue_branch, model_problem
+    from climb.planner.poincare import NoOrbit
+    from climb.planner.progress import Progress
+    m, p, controls = _model_and_params(args)
+    section = _default_section(m, args.section)
+    lo, hi = sorted(_range(args.range, "--range"))
+    v0 = _param_value(m, p, args.param)
+    if not lo <= v0 <= hi:
+        v0 = lo if abs(v0 - lo) <= abs(v0 - hi) else hi
+        p = m.with_params({args.param: v0}, base=p)
+        print(f"starting at {args.param} = {v0:g} (the range's nearer end)", file=sys.stderr)
+    if controls and args.period % 2:
+        raise CliError("alternating _L/_R controls need an even --period")
+    if args.param2:
+        raise CliError("two-parameter continuation (--param2) is not implemented yet")
+    try:
+        pb, z0, lam0 = model_problem(m, section, p, args.param, period=args.period, guesses=_guesses(args),
+                                     controls=controls, strict_entry=not args.thesis_contact)
+        with Progress(0, f"continuing in {args.param}") as bar:
+            branches, bifs = continue_branch(pb, z0, lam0, lo, hi, switch=not args.no_switch, progress=bar)
+    except NoOrbit as exc:
+        raise CliError(str(exc), code=3, payload={"error": str(exc)} if args.json else None) from None
+    d = branches_to_dict(m.name, args.param, branches, bifs, state_names=pb.section.state_names)
+    if args.plot:
+        from climb.planner.analysis_plots import plot_branches
+        plot_branches(d, args.plot)
+        print(f"figure: {args.plot}", file=sys.stderr)
+    if args.json:
+        _emit_json(d)
+        return
+    print(f"{m.desc['title']}: period-{args.period} orbits on section {section}, {args.param} in [{lo:g}, {hi:g}]")
+    for b in d["branches"]:
+        pts = b["points"]
+        st = [q for q in pts if q["stable"]]
+        span = f"{pts[0]['value']:.6g} .. {pts[-1]['value']:.6g}" if pts else "-"
+        print(f"  period-{b['period']} branch: {len(pts)} points, {args.param} {span}, "
+              f"{len(st)} stable; ends: {b['end']}")
+    for bf in d["bifurcations"]:
+        crit = f" ({bf['criticality']})" if bf["criticality"] else ""
+        print(f"  {bf['type'].replace('_', ' ')}{crit} of the period-{bf['period']} branch at "
+              f"{args.param} = {bf['value']:.8g}: {bf['detail']}")
+# -- end of nonlinear analysis commands ------------------------------------------------------
+
+
 def _positive_int(text):
     try:
         v = int(text)
@@ -495,6 +567,19 @@ def build_parser():
     s.add_argument("--repeats", type=_positive_int, default=20)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_bench)
+    # -- nonlinear analysis (issue 10) --
+    s = sub.add_parser("continue", help="pseudo-arclength continuation of periodic orbits, bifurcations, "
+                                        "branch switching at period doublings")
+    _orbit_arguments(s)
+    s.add_argument("--param", required=True, help="parameter or nondimensional group to continue")
+    s.add_argument("--range", required=True, metavar="A:B")
+    s.add_argument("--period", type=_positive_int, default=1)
+    s.add_argument("--no-switch", action="store_true", help="do not follow the period-2k branches")
+    s.add_argument("--param2", help="second parameter for two-parameter continuation (not yet)")
+    s.add_argument("--range2", metavar="C:D")
+    s.add_argument("--plot", metavar="FILE.png")
+    s.set_defaults(func=cmd_continue)
+    # -- end of nonlinear analysis --
     return ap
 
 

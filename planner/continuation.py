@@ -36,6 +36,7 @@ import numpy as np
 from scipy import optimize
 
 from .hybrid import Simulator
+from .integrate import phase_flow
 from .model import ModelError
 from .poincare import NoOrbit, Section, Shooting, _sequence_of, find_fixed_point, orbit_at, poincare_map
 
@@ -63,21 +64,27 @@ class ShootingProblem:
     def params(self, lam):
         return self.model.with_params({self.name: float(lam)}, base=self.p)
 
-    def _shooting(self, lam):
-        return Shooting(self.model, self.section, self.params(lam), self.controls, self.sequence, self.period)
-
     def residual(self, z, lam):
-        sh = self._shooting(lam)
-        r, J = sh.residual(np.array(z, dtype=float))
+        z = np.array(z, dtype=float)
+        p = self.params(lam)
+        # a diverging Newton iterate can ask for absurd phase durations (and the flow builds
+        # one accumulated function per number of steps): refuse them
+        for (phase, _g, _l), T in zip(self.sequence, z[self.ns:]):
+            if not np.isfinite(T) or T > phase_flow(self.model, phase).max_duration(p):
+                raise ModelError(f"phase {phase} duration {T:.3g} out of range")
+        sh = Shooting(self.model, self.section, p, self.controls, self.sequence, self.period)
+        r, J = sh.residual(z)
         return r, J, sh.monodromy
+
+    def dlambda(self, z, lam):
+        """dr/dlambda by a central difference of the residual."""
+        h = 1e-6 * max(1.0, abs(lam))
+        return (self.residual(z, lam + h)[0] - self.residual(z, lam - h)[0]) / (2 * h)
 
     def evaluate(self, z, lam):
         """(r, dr/dz, dr/dlambda, monodromy) at (z, lambda)."""
         r, J, mono = self.residual(z, lam)
-        h = 1e-6 * max(1.0, abs(lam))
-        rp = self.residual(z, lam + h)[0]
-        rm = self.residual(z, lam - h)[0]
-        return r, J, (rp - rm) / (2 * h), mono
+        return r, J, self.dlambda(z, lam), mono
 
     def point(self, z):
         return self.section.wrap(z[:self.ns])
@@ -91,8 +98,21 @@ class ShootingProblem:
         if np.any(T <= 0):
             j = int(np.argmin(T))
             raise NoOrbit(f"the {self.sequence[j][0]} phase before guard {self.sequence[j][1]} shrinks to zero length")
-        return orbit_at(self.model, self.section, self.point(z), self.params(lam), self.period, self.controls,
-                        self.sim, expected=self.sequence, durations=T, monodromy_matrix=mono)
+        p = self.params(lam)
+        orbit = orbit_at(self.model, self.section, self.point(z), p, self.period, self.controls,
+                         self.sim, expected=self.sequence, durations=T, monodromy_matrix=mono)
+        # the simulation checks a start on a guard's surface more strictly than a pass through
+        # it (a graze of the take-off wall at release is caught at t = 0, not always later):
+        # start one leap from every point of the orbit, so that no ordering misses a border
+        for j in range(1, self.period):
+            ctl = None
+            if self.controls:
+                n = len(self.controls)
+                ctl = [self.controls[(i + j) % n] for i in range(n)]
+            r = poincare_map(self.model, self.section, orbit.points[j], p, leaps=1, controls=ctl, sim=self.sim)
+            if not r.ok:
+                raise NoOrbit(r.message)
+        return orbit
 
     def normalise(self, z):
         z = np.array(z, dtype=float)
@@ -125,6 +145,13 @@ class MapProblem:
 
     def __init__(self, f, df, dfl, period=1, name="lambda"):
         self.f, self.df, self.dfl, self.period, self.name = f, df, dfl, period, name
+
+    def residual(self, z, lam):
+        r, J, _dl, M = self.evaluate(z, lam)
+        return r, J, M
+
+    def dlambda(self, z, lam):
+        return self.evaluate(z, lam)[2]
 
     def evaluate(self, z, lam):
         x = np.array(z, dtype=float)
@@ -237,23 +264,31 @@ class Continuation:
 
     # one corrector solve -----------------------------------------------------------------
     def correct(self, y0, t0, ds, max_iterations=12):
-        """Point on the branch in the hyperplane t0 . (y - y0 - ds t0) = 0, or None."""
+        """Point on the branch in the hyperplane t0 . (y - y0 - ds t0) = 0, or None.
+
+        Newton with the exact dr/dz at every iterate; dr/dlambda is taken once, at the
+        predictor (a chord in that one column: it costs two residuals, and the convergence
+        stays fast because the column changes little over a step)."""
         pb = self.pb
         y = y0 + ds * t0
         yp = y.copy()
-        for _ in range(max_iterations):
+        rl = None
+        for it in range(max_iterations + 1):
             z, lam = y[:-1], y[-1]
             try:
-                r, J, rl, mono = pb.evaluate(z, lam)
+                r, J, mono = pb.residual(z, lam)
+                if rl is None:
+                    rl = pb.dlambda(z, lam)
             except (ModelError, ValueError, np.linalg.LinAlgError):
                 return None
-            g = float(t0 @ (y - yp))
-            F = np.r_[r, g]
+            F = np.r_[r, float(t0 @ (y - yp))]
             if not np.all(np.isfinite(F)):
                 return None
             A = np.vstack([np.c_[J, rl], t0])
             if np.max(np.abs(F)) <= self.tol:
                 return self._point(y, A, t0, mono)
+            if it == max_iterations:
+                return None
             try:
                 dy = np.linalg.solve(A, -F)
             except np.linalg.LinAlgError:
@@ -261,9 +296,6 @@ class Continuation:
             y = y + dy
             if not np.all(np.isfinite(y)):
                 return None
-        r, J, rl, mono = pb.evaluate(y[:-1], y[-1])
-        if np.max(np.abs(np.r_[r, t0 @ (y - yp)])) <= self.tol * 10:
-            return self._point(y, np.vstack([np.c_[J, rl], t0]), t0, mono)
         return None
 
     def _point(self, y, A, t_prev, mono):
@@ -312,7 +344,9 @@ class Continuation:
         """Bisection on the step length for the last step at which the orbit still verifies."""
         a, b = 0.0, ds
         good, reason = prev, None
-        while b - a > self.locate_tol * max(1.0, ds):
+        # to 1e-7 of the step: the border is where the event-located simulation stops agreeing,
+        # which its own event tolerances fix only to about that
+        while b - a > 1e-7 * max(1.0, ds):
             m = 0.5 * (a + b)
             pt, why = self._trial(prev, m)
             if pt is None:

@@ -1,0 +1,63 @@
+"""Figures of the nonlinear analysis: branches with their bifurcations, orbit diagrams,
+Lyapunov exponents and spectra (matplotlib, Agg)."""
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "savefig.dpi": 200,
+                     "figure.constrained_layout.use": True})
+
+MARKERS = {"period_doubling": ("o", "tab:red"), "fold": ("s", "tab:blue"),
+           "neimark_sacker": ("D", "tab:green"), "border_collision": ("x", "k")}
+
+
+def _runs(values, flags):
+    """Split a polyline where a flag changes (stable solid, unstable dashed)."""
+    out, start = [], 0
+    for i in range(1, len(values) + 1):
+        if i == len(values) or flags[i] != flags[start]:
+            out.append((slice(start, min(i + 1, len(values))), flags[start]))
+            start = i
+    return out
+
+
+def plot_branches(d, path, coordinate=0, title=None):
+    """d: the JSON form of `climb continue`. Top: a section coordinate of each branch;
+    bottom: max |multiplier|; stable solid, unstable dashed; bifurcations marked."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
+    names = d.get("state_names") or []
+    colours, labelled = {}, set()
+    for b in d["branches"]:
+        pts = b["points"]
+        if not pts:
+            continue
+        v = np.array([q["value"] for q in pts])
+        c = np.array([q["section_point"][coordinate] for q in pts])
+        m = np.array([q["max_abs_multiplier"] for q in pts])
+        st = [q["stable"] for q in pts]
+        col = colours.setdefault(b["period"], f"C{len(colours)}")
+        label = None if b["period"] in labelled else f"period {b['period']}"
+        labelled.add(b["period"])
+        for sl, stable in _runs(v, st):
+            ax1.plot(v[sl], c[sl], "-" if stable else "--", color=col, lw=1.4, label=label)
+            ax2.plot(v[sl], m[sl], "-" if stable else "--", color=col, lw=1.4)
+            label = None
+    for bf in d["bifurcations"]:
+        mk, col = MARKERS[bf["type"]]
+        ax2.plot([bf["value"]], [1.0], mk, color=col, mfc="none", ms=7,
+                 label=f"{bf['type'].replace('_', ' ')} ({bf['value']:.4f})")
+    ax2.axhline(1.0, color="0.5", lw=0.8)
+    ax1.set_ylabel(names[coordinate] if names else f"section coordinate {coordinate}")
+    ax2.set_ylabel("max |multiplier|")
+    ax2.set_xlabel(d["parameter"])
+    h, lab = ax1.get_legend_handles_labels()
+    ax1.legend(h, lab, fontsize=7, loc="best")
+    ax2.legend(fontsize=7, loc="best")
+    ax1.set_title(title or f"{d['model']}: branches in {d['parameter']} (solid stable, dashed unstable)")
+    fig.savefig(path)
+    plt.close(fig)
+    return path
