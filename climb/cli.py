@@ -464,6 +464,61 @@ def cmd_continue(args):
         crit = f" ({bf['criticality']})" if bf["criticality"] else ""
         print(f"  {bf['type'].replace('_', ' ')}{crit} of the period-{bf['period']} branch at "
               f"{args.param} = {bf['value']:.8g}: {bf['detail']}")
+
+def cmd_sweep(args):
+    import numpy as np
+
+    from climb.planner.progress import Progress
+    from climb.planner.sweep import initial_conditions, orbit_diagram, sweep_to_dict
+    m, p, controls = _model_and_params(args)
+    if controls:
+        raise CliError("sweep does not take per-leg _L/_R controls yet")
+    section = _default_section(m, args.section)
+    _param_value(m, p, args.param)
+    a, b, step = _range(args.range, "--range", step=True) if len(args.range.split(":")) == 3 else \
+        (None, None, None)
+    if step is None:
+        raise CliError(f"--range expects A:B:STEP, got '{args.range}'")
+    if args.discard >= args.leaps:
+        raise CliError(f"--discard ({args.discard}) must be less than --leaps ({args.leaps})")
+    lo, hi = min(a, b), max(a, b)
+    values = np.arange(lo, hi + step * 1e-9, step)
+    if len(values) > 100000:
+        raise CliError(f"--range gives {len(values)} values; use a larger STEP")
+    from climb.planner.poincare import Section
+    sec = Section(m, section)
+    guesses = _guesses(args) or []
+    for g in guesses:
+        if len(g) != len(sec.state_names):
+            raise CliError(f"a guess needs {len(sec.state_names)} values ({', '.join(sec.state_names)}), got {len(g)}")
+    n_box = max(args.ics - len(guesses), 0)
+    ics = np.array(guesses, dtype=float).reshape(-1, len(sec.state_names))
+    if n_box:
+        ics = np.vstack([ics, initial_conditions(m, sec, p, n_box)])
+    with Progress(args.leaps, f"sweeping {args.param}") as bar:
+        pts, engine = orbit_diagram(m, sec, p, args.param, values, ics=ics, leaps=args.leaps, discard=args.discard,
+                                    lyapunov_leaps=args.lyapunov_leaps, strict_entry=not args.thesis_contact,
+                                    progress=bar)
+    d = sweep_to_dict(m.name, args.param, pts, engine=engine, state_names=sec.state_names)
+    if args.plot:
+        from climb.planner.analysis_plots import plot_sweep
+        plot_sweep(d, args.plot)
+        print(f"figure: {args.plot}", file=sys.stderr)
+    if args.json:
+        _emit_json(d)
+        return
+    print(f"{m.desc['title']}: orbit diagram in {args.param}, {len(ics)} initial conditions, "
+          f"{args.leaps} leaps ({args.discard} discarded), engine {engine}")
+    for q in d["points"]:
+        parts = []
+        for at in q["attractors"]:
+            per = "no period" if at["period"] is None else f"period {at['period']}"
+            climb = "" if at["climb_per_leap"] is None else f", climb {at['climb_per_leap'] * 1e3:.3f} mm/leap"
+            lyap = "" if at["lyapunov"] is None else f", Lyapunov {at['lyapunov']:.4f}"
+            parts.append(f"{per} x{at['count']}{climb}{lyap}")
+        lost = ", ".join(f"{k} x{v}" for k, v in q["lost"].items())
+        print(f"  {args.param} = {q['value']:.6g}: " + ("; ".join(parts) or "no attractor")
+              + (f" (lost: {lost})" if lost else ""))
 # -- end of nonlinear analysis commands ------------------------------------------------------
 
 
@@ -579,6 +634,19 @@ def build_parser():
     s.add_argument("--range2", metavar="C:D")
     s.add_argument("--plot", metavar="FILE.png")
     s.set_defaults(func=cmd_continue)
+
+    s = sub.add_parser("sweep", help="orbit diagram by forward iteration: attractors, periods, climb, "
+                                     "Lyapunov exponents")
+    _orbit_arguments(s)
+    s.add_argument("--param", required=True, help="parameter or nondimensional group to sweep")
+    s.add_argument("--range", required=True, metavar="A:B:STEP")
+    s.add_argument("--ics", type=_positive_int, default=20, help="initial conditions per value "
+                   "(the --guess points first, the rest a Sobol sample of the section's search box)")
+    s.add_argument("--leaps", type=_positive_int, default=300)
+    s.add_argument("--discard", type=int, default=200, help="transient leaps not recorded")
+    s.add_argument("--lyapunov-leaps", type=int, default=100, help="leaps for each attractor's exponent (0: none)")
+    s.add_argument("--plot", metavar="FILE.png")
+    s.set_defaults(func=cmd_sweep)
     # -- end of nonlinear analysis --
     return ap
 

@@ -61,3 +61,35 @@ def plot_branches(d, path, coordinate=0, title=None):
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def plot_sweep(d, path, coordinate=0, title=None):
+    """d: the JSON form of `climb sweep`. Top: the orbit diagram (recorded section points of
+    every attractor, coloured by period); bottom: largest Lyapunov exponent per leap."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True,
+                                   gridspec_kw={"height_ratios": [2, 1]})
+    names = d.get("state_names") or []
+    seen = set()
+    for q in d["points"]:
+        for a in q["attractors"]:
+            per = a["period"]
+            key = per if per is not None and per <= 8 else "none"
+            col = {1: "C0", 2: "C3", 4: "C2", 8: "C4"}.get(key, "0.3")
+            lab = None
+            if key not in seen:
+                seen.add(key)
+                lab = f"period {per}" if key != "none" else "no period <= 32"
+            ys = [pt[coordinate] for pt in a["points"]]
+            ax1.plot([q["value"]] * len(ys), ys, ".", ms=1.5 if key == "none" else 3, color=col, label=lab)
+            if a["lyapunov"] is not None:
+                ax2.plot([q["value"]], [a["lyapunov"]], ".", ms=4, color=col)
+    ax2.axhline(0.0, color="0.5", lw=0.8)
+    ax1.set_ylabel(names[coordinate] if names else f"section coordinate {coordinate}")
+    ax2.set_ylabel("largest Lyapunov\nexponent [1/leap]")
+    ax2.set_xlabel(d["parameter"])
+    if seen:
+        ax1.legend(fontsize=7, loc="best", markerscale=3)
+    ax1.set_title(title or f"{d['model']}: orbit diagram in {d['parameter']} (forward iteration)")
+    fig.savefig(path)
+    plt.close(fig)
+    return path

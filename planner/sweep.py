@@ -1,0 +1,180 @@
+"""Orbit diagrams by forward iteration: many initial conditions per parameter value, transient
+discarded, attractors told apart and counted, their period detected, and for each its climb
+per leap and largest Lyapunov exponent.
+
+All forward iteration goes through planner.batch.batch_map (every value x initial condition
+in one call per recorded leap, the transient in one call), so the compiled engine is used
+when it is available. The per-attractor quantities (climb, Lyapunov exponent) are computed
+once per attractor from one representative point.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .batch import batch_map
+from .hybrid import Simulator
+from .lyapunov import lyapunov_spectrum, section_step
+from .model import ModelError
+from .poincare import Section, _height, poincare_map
+
+
+@dataclass
+class Attractor:
+    period: int | None              # None: no period up to max_period (quasi-periodic or chaotic)
+    points: np.ndarray              # the recorded section points of the representative (period k: k points)
+    count: int                      # initial conditions that end on it
+    climb_per_leap: float | None
+    lyapunov: float | None
+    members: list = field(default_factory=list, repr=False)
+
+
+@dataclass
+class SweepPoint:
+    value: float
+    attractors: list
+    lost: dict                      # outcome -> number of initial conditions that failed
+
+
+def _scale(model, section, p):
+    box = model.functions.get(f"section_{section.name}_search_box")
+    ns = len(section.state_names)
+    if box is None:
+        return np.zeros(ns), np.ones(ns)
+    lo, hi = (np.array(v).ravel() for v in box(p))
+    return lo, hi
+
+
+def initial_conditions(model, section, p, n, seed=11):
+    """n points of a scrambled Sobol sample of the section's search box."""
+    lo, hi = _scale(model, section, p)
+    ns = len(lo)
+    if ns == 1:
+        return lo + (hi - lo) * (np.arange(n) + 0.5)[:, None] / n
+    from scipy.stats import qmc
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)   # n need not be a power of 2 here
+        return qmc.scale(qmc.Sobol(ns, scramble=True, seed=seed).random(n), lo, hi)
+
+
+def _diff(section, A, B):
+    d = np.asarray(A, float) - np.asarray(B, float)
+    if section.angle_index is not None:
+        P = section.period
+        d[..., section.angle_index] = (d[..., section.angle_index] + P / 2) % P - P / 2
+    return d
+
+
+def detect_period(section, X, scale, max_period=32, tol=1e-6):
+    """Smallest k with X[i + k] = X[i] (to tol, in units of scale) over the recorded points."""
+    X = np.asarray(X)
+    n = len(X)
+    for k in range(1, min(max_period, n // 2) + 1):
+        d = np.abs(_diff(section, X[k:], X[:-k])) / scale
+        if np.max(d) < tol:
+            return k
+    return None
+
+
+def climb_rate(model, section, s, p, leaps, sim=None):
+    """Mean climb per leap over `leaps` leaps from section point s."""
+    sim = sim or Simulator(model)
+    r = poincare_map(model, section, s, p, leaps=leaps, sim=sim, record=False)
+    if not r.ok:
+        return None
+    y0 = _height(model, section.phase, np.array(section.to_state(s, p)).ravel(), p)
+    ys = [_height(model, ev.next_phase, ev.x_plus, ev.p) for ev in r.trajectory.events if ev.guard == section.guard]
+    return float((ys[-1] - y0) / leaps) if ys else None
+
+
+def orbit_diagram(model, section, p, name, values, ics=20, leaps=300, discard=200, max_period=32,
+                  tol=1e-6, lyapunov_leaps=100, engine="auto", strict_entry=True, progress=None):
+    """Forward-iteration orbit diagram of `name` (parameter or group) over `values`.
+
+    ics: a number of initial conditions (Sobol in the search box) or an (N, ns) array.
+    Returns (list of SweepPoint, engine that ran).
+    """
+    section = section if isinstance(section, Section) else Section(model, section)
+    values = np.asarray(values, dtype=float)
+    if discard >= leaps:
+        raise ModelError(f"--discard ({discard}) must be less than --leaps ({leaps})")
+    S0 = initial_conditions(model, section, p, ics) if np.isscalar(ics) else np.atleast_2d(np.asarray(ics, float))
+    N, ns = S0.shape
+    V = len(values)
+    Pv = np.array([model.with_params({name: v}, base=p) for v in values])
+    S = np.tile(S0, (V, 1))
+    P = np.repeat(Pv, N, axis=0)
+    outcomes = np.array(["completed"] * (V * N), dtype=object)
+    engine_used = None
+
+    def advance(S, k):
+        nonlocal engine_used
+        res = batch_map(model, section, S, P, leaps=k, engine=engine, strict_entry=strict_entry)
+        engine_used = res.engine
+        bad = ~res.ok & (outcomes == "completed")
+        outcomes[bad] = np.array(res.outcomes, dtype=object)[bad]
+        return res.images
+    if discard > 0:
+        S = advance(S, discard)
+        if progress is not None:
+            progress.step(discard)
+    K = leaps - discard
+    rec = np.full((K, V * N, ns), np.nan)
+    for k in range(K):
+        S = advance(S, 1)
+        rec[k] = S
+        if progress is not None:
+            progress.step()
+    sim = Simulator(model, strict_entry=strict_entry)
+    out = []
+    for iv, v in enumerate(values):
+        lo, hi = _scale(model, section, Pv[iv])
+        scale = np.maximum(np.abs(hi - lo), 1e-12)
+        atts = []
+        lost = {}
+        for j in range(N):
+            idx = iv * N + j
+            X = rec[:, idx, :]
+            if not np.all(np.isfinite(X)):
+                o = outcomes[idx] if outcomes[idx] != "completed" else "invalid_input"
+                lost[o] = lost.get(o, 0) + 1
+                continue
+            k = detect_period(section, X, scale, max_period, tol)
+            pts = X[-k:] if k else X
+            for a in atts:
+                if a.period == k:
+                    near = np.min(np.max(np.abs(_diff(section, a.points, X[-1])) / scale, axis=1))
+                    if near < (10 * tol if k else 1e-2):
+                        a.count += 1
+                        a.members.append(j)
+                        break
+            else:
+                atts.append(Attractor(k, pts, 1, None, None, [j]))
+        for a in atts:
+            s = a.points[-1]
+            a.climb_per_leap = climb_rate(model, section, s, Pv[iv], a.period or 20, sim)
+            if lyapunov_leaps:
+                try:
+                    exps, _x = lyapunov_spectrum(section_step(model, section, Pv[iv], sim=sim), s, lyapunov_leaps)
+                    a.lyapunov = float(exps[0])
+                except ModelError:
+                    a.lyapunov = None
+        atts.sort(key=lambda a: -a.count)
+        out.append(SweepPoint(float(v), atts, lost))
+    return out, engine_used
+
+
+def sweep_to_dict(model_name, parameter, points, engine=None, state_names=None):
+    """The JSON form of `climb sweep`."""
+    return {
+        "model": model_name, "parameter": parameter,
+        **({"state_names": state_names} if state_names else {}),
+        **({"engine": engine} if engine else {}),
+        "points": [{"value": q.value,
+                    "attractors": [{"period": a.period, "points": [[float(x) for x in pt] for pt in a.points],
+                                    "climb_per_leap": a.climb_per_leap, "lyapunov": a.lyapunov, "count": a.count}
+                                   for a in q.attractors],
+                    "lost": q.lost} for q in points],
+    }

@@ -1,0 +1,156 @@
+"""Orbit diagrams, Lyapunov exponents and Welch spectra (planner.sweep, planner.lyapunov,
+planner.spectra) against independent sources.
+
+* Lyapunov spectra of analytic maps: the logistic map at r = 4 (ln 2), the Henon map
+  (sum of the exponents = ln b exactly, largest 0.419 from the literature);
+* the DSAC's largest exponent at a stable period-1 orbit = ln max|mu| of the shooting
+  multipliers (a fixed point's exponents are the logs of its multipliers' moduli);
+* the orbit diagram at omega = 10 (one period-1 attractor: the shooting fixed point, its
+  climb per leap from orbit_at) and at omega = 23.3 (the period-1 gait and the period-2
+  "limping" gait coexist: two attractors from two initial conditions);
+* Welch spectra: a sampled sum of sines (peaks where they are), the DSAC period-1 gait (no
+  power at half the leap frequency) against the period-2 gait (power there);
+* the JSON and errors of `climb sweep`.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, model
+from test_hybrid import DSAC_GUESS
+
+PY = sys.executable
+# a point of the stable period-2 ("limping") DSAC gait at I1 = 1e-3, omega = 23.3, from the
+# period-2 branch that `climb continue` follows out of the doubling (a guess for shooting)
+LIMP_GUESS = [-0.0303, -5.3703, 3.1069]
+
+
+def test_lyapunov_logistic_map_at_r4_is_ln2():
+    from climb.planner.lyapunov import lyapunov_spectrum
+
+    def step(x):
+        return 4 * x * (1 - x), np.array([[4 * (1 - 2 * x[0])]])
+    exps, _ = lyapunov_spectrum(step, np.array([0.1234]), 20000, discard=100)
+    assert abs(exps[0] - np.log(2)) < 0.01
+
+
+def test_lyapunov_henon_sum_is_ln_b_and_largest_matches_literature():
+    from climb.planner.lyapunov import lyapunov_spectrum
+    a, b = 1.4, 0.3
+
+    def step(x):
+        return np.array([1 - a * x[0] ** 2 + x[1], b * x[0]]), np.array([[-2 * a * x[0], 1.0], [b, 0.0]])
+    exps, _ = lyapunov_spectrum(step, np.array([0.1, 0.1]), 20000, discard=100)
+    assert abs(exps.sum() - np.log(b)) < 1e-9           # |det J| = b at every point
+    assert abs(exps[0] - 0.419) < 0.01                   # Sprott (2003): 0.41922
+
+
+def _dsac(omega):
+    m = model("dsac")
+    return m, m.with_params({"I1": 1e-3, "omega": omega})
+
+
+def test_dsac_largest_exponent_at_a_stable_orbit_is_log_of_multiplier_modulus():
+    from climb.planner.lyapunov import largest_exponent
+    from climb.planner.poincare import Section, find_fixed_point
+    m, p = _dsac(10)
+    o = find_fixed_point(m, "release", p, guesses=[DSAC_GUESS])
+    lam = largest_exponent(m, Section(m, "release"), o.points[0], p, iterations=150)
+    # a complex pair: the frame rotates, the mean converges like 1/n
+    assert abs(lam - np.log(o.max_abs_multiplier)) < 0.02
+
+
+def test_orbit_diagram_period_one_at_omega_10():
+    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sweep import orbit_diagram
+    m, p = _dsac(10)
+    o = find_fixed_point(m, "release", p, guesses=[DSAC_GUESS])
+    ics = np.array([o.points[0] + [0.02, 0.1, 0.0], o.points[0] + [-0.01, -0.2, 0.05]])
+    pts, engine = orbit_diagram(m, "release", p, "omega", [10.0], ics=ics, leaps=160, discard=130,
+                                lyapunov_leaps=0)
+    (q,) = pts
+    assert engine in ("casadi", "compiled")
+    assert len(q.attractors) == 1 and q.attractors[0].count == 2 and q.attractors[0].period == 1
+    a = q.attractors[0]
+    assert np.max(np.abs(a.points[-1] - o.points[0])) < 1e-6
+    assert abs(a.climb_per_leap - o.climb_per_leap) < 1e-7
+
+
+def test_orbit_diagram_finds_the_coexisting_limping_gait_at_omega_23_3():
+    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sweep import orbit_diagram
+    m, p = _dsac(23.3)
+    p1 = find_fixed_point(m, "release", p, guesses=[[0.434, -4.41, 3.5008]])
+    p2 = find_fixed_point(m, "release", p, period=2, guesses=[LIMP_GUESS])
+    assert p1.stable and p2.stable
+    ics = np.array([p1.points[0] + [1e-3, 0, 0], p2.points[0] + [1e-3, 0, 0]])
+    pts, _ = orbit_diagram(m, "release", p, "omega", [23.3], ics=ics, leaps=260, discard=230,
+                           lyapunov_leaps=0, tol=1e-5)
+    periods = sorted(a.period for a in pts[0].attractors)
+    assert periods == [1, 2]
+    two = [a for a in pts[0].attractors if a.period == 2][0]
+    assert abs(two.climb_per_leap - p2.climb_per_leap) < 1e-6
+    # "is limping better?": the period-2 gait climbs more per leap than the period-1 gait here
+    assert p2.climb_per_leap > p1.climb_per_leap
+
+
+def test_welch_peaks_of_a_sum_of_sines():
+    from climb.planner.spectra import welch_psd
+    fs = 200.0
+    t = np.arange(4096) / fs
+    f, P = welch_psd(np.sin(2 * np.pi * 7 * t) + 0.1 * np.sin(2 * np.pi * 31 * t), fs)
+    assert abs(f[np.argmax(P)] - 7) < fs / 1024 * 2
+    second = f[np.argmax(np.where(np.abs(f - 7) > 3, P, 0))]
+    assert abs(second - 31) < fs / 1024 * 2
+
+
+def test_welch_period_two_gait_has_power_at_half_the_leap_frequency():
+    from climb.planner.poincare import Section, find_fixed_point
+    from climb.planner.spectra import orbit_spectrum, peak_power
+    m, p = _dsac(23.3)
+    sec = Section(m, "release")
+    p1 = find_fixed_point(m, "release", p, guesses=[[0.434, -4.41, 3.5008]])
+    p2 = find_fixed_point(m, "release", p, period=2, guesses=[LIMP_GUESS])
+    s1 = orbit_spectrum(m, sec, p1.points[0], p, leaps=32)
+    s2 = orbit_spectrum(m, sec, p2.points[0], p, leaps=32)
+    # relative to the fundamental (the leap frequency)
+    r1 = peak_power(s1, 0.5) / peak_power(s1, 1.0)
+    r2 = peak_power(s2, 0.5) / peak_power(s2, 1.0)
+    assert r1 < 1e-3 and r2 > 1e-2
+
+
+def _climb(*args):
+    return subprocess.run([PY, "-m", "climb.cli", *args], capture_output=True, text=True, cwd=ROOT, timeout=600)
+
+
+def test_cli_sweep_json(tmp_path):
+    png = tmp_path / "sweep.png"
+    r = _climb("sweep", "dsac", "--param", "omega", "--range", "10:10.5:0.5", "--set", "I1=1e-3",
+               "--ics", "2", "--guess", ",".join(map(str, DSAC_GUESS)), "--leaps", "150", "--discard", "120",
+               "--lyapunov-leaps", "20", "--json", "--plot", str(png))
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["model"] == "dsac" and d["parameter"] == "omega"
+    assert [q["value"] for q in d["points"]] == [10.0, 10.5]
+    for q in d["points"]:
+        a = q["attractors"][0]
+        assert a["period"] == 1 and a["count"] >= 1 and a["lyapunov"] < 0
+        assert set(a) == {"period", "points", "climb_per_leap", "lyapunov", "count"}
+    assert png.stat().st_size > 10000
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["sweep", "dsac", "--param", "omega", "--range", "10:11"], "--range expects A:B:STEP"),
+    (["sweep", "dsac", "--param", "omega", "--range", "10:11:0.5", "--leaps", "10", "--discard", "10"],
+     "must be less than"),
+    (["sweep", "dsac", "--param", "bogus", "--range", "10:11:0.5"], "unknown parameter 'bogus'"),
+])
+def test_cli_sweep_bad_input(argv, needle):
+    r = _climb(*argv)
+    assert r.returncode != 0 and needle in r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
