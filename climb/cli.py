@@ -436,16 +436,39 @@ def cmd_continue(args):
         print(f"starting at {args.param} = {v0:g} (the range's nearer end)", file=sys.stderr)
     if controls and args.period % 2:
         raise CliError("alternating _L/_R controls need an even --period")
+    if args.param2 and not args.range2:
+        raise CliError("--param2 needs --range2 C:D")
+    if args.range2 and not args.param2:
+        raise CliError("--range2 needs --param2 NAME")
     if args.param2:
-        raise CliError("two-parameter continuation (--param2) is not implemented yet")
+        _param_value(m, p, args.param2)
+        lo2, hi2 = sorted(_range(args.range2, "--range2"))
+    from climb.planner.model import parse_value
+    at_values = [parse_value('--at', v) for v in (args.at or [])]
     try:
         pb, z0, lam0 = model_problem(m, section, p, args.param, period=args.period, guesses=_guesses(args),
                                      controls=controls, strict_entry=not args.thesis_contact)
         with Progress(0, f"continuing in {args.param}") as bar:
-            branches, bifs = continue_branch(pb, z0, lam0, lo, hi, switch=not args.no_switch, progress=bar)
+            branches, bifs = continue_branch(pb, z0, lam0, lo, hi, switch=not (args.no_switch or args.param2),
+                                             progress=bar)
+        d = branches_to_dict(m.name, args.param, branches, bifs, state_names=pb.section.state_names)
+        if args.param2:
+            from climb.planner.bifurcation import continue_curve, crossing, curve_to_dict
+            located = [b for b in bifs if b.type in ("period_doubling", "fold") and b.period == args.period]
+            if not located:
+                raise CliError(f"no period doubling or fold of the period-{args.period} branch in "
+                               f"{args.param} [{lo:g}, {hi:g}] to continue in {args.param2}", code=3)
+            d["curves"] = []
+            for b in located:
+                with Progress(0, f"continuing the {b.type.replace('_', ' ')} in {args.param2}") as bar:
+                    curve, cont = continue_curve(pb, b, args.param2, lo2, hi2, progress=bar)
+                cross = []
+                for v in at_values:
+                    c = crossing(curve, cont, v)
+                    cross.append({args.param: v, args.param2: None if c is None else c[0]})
+                d["curves"].append(curve_to_dict(curve, cross))
     except NoOrbit as exc:
         raise CliError(str(exc), code=3, payload={"error": str(exc)} if args.json else None) from None
-    d = branches_to_dict(m.name, args.param, branches, bifs, state_names=pb.section.state_names)
     if args.plot:
         from climb.planner.analysis_plots import plot_branches
         plot_branches(d, args.plot)
@@ -464,6 +487,16 @@ def cmd_continue(args):
         crit = f" ({bf['criticality']})" if bf["criticality"] else ""
         print(f"  {bf['type'].replace('_', ' ')}{crit} of the period-{bf['period']} branch at "
               f"{args.param} = {bf['value']:.8g}: {bf['detail']}")
+    for c in d.get("curves", []):
+        lam, mu = c["parameters"]
+        pts = c["points"]
+        print(f"  {c['type'].replace('_', ' ')} curve in ({lam}, {mu}): {len(pts)} points, {mu} "
+              f"{pts[0][mu]:.6g} .. {pts[-1][mu]:.6g}; ends: {c['end']}")
+        for q in pts[::max(1, len(pts) // 12)]:
+            print(f"    {mu} = {q[mu]:.6g}  {lam} = {q[lam]:.6g}")
+        for x in c["crossings"]:
+            where = "not on the computed curve" if x[mu] is None else f"{mu} = {x[mu]:.8g}"
+            print(f"    {lam} = {x[lam]:g}: {where}")
 
 def cmd_sweep(args):
     import numpy as np
@@ -630,8 +663,10 @@ def build_parser():
     s.add_argument("--range", required=True, metavar="A:B")
     s.add_argument("--period", type=_positive_int, default=1)
     s.add_argument("--no-switch", action="store_true", help="do not follow the period-2k branches")
-    s.add_argument("--param2", help="second parameter for two-parameter continuation (not yet)")
+    s.add_argument("--param2", help="continue the located doublings and folds in this second parameter")
     s.add_argument("--range2", metavar="C:D")
+    s.add_argument("--at", action="append", metavar="VALUE",
+                   help="with --param2: where the curve crosses --param = VALUE (repeatable)")
     s.add_argument("--plot", metavar="FILE.png")
     s.set_defaults(func=cmd_continue)
 

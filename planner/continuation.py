@@ -356,7 +356,7 @@ class Continuation:
         return good, reason
 
     # the loop ----------------------------------------------------------------------------------
-    def run(self, start: BranchPoint, period, skip_first=False):
+    def run(self, start: BranchPoint, period, skip_first=False, detect=True):
         """Follow the branch from `start` in the direction of start.tangent until it leaves
         [lo, hi], is lost, or max_points."""
         pts = [start]
@@ -377,9 +377,10 @@ class Continuation:
                 # the event sequence changed somewhere in this step: a border collision
                 good, reason = self._locate_border(prev, ds)
                 if good is not prev:
-                    self._detect_between(prev, good, float(prev.tangent @ (np.r_[good.z, good.value]
-                                                                          - np.r_[prev.z, prev.value])),
-                                         tf_prev, test_functions(good.multipliers), bifs, period)
+                    if detect:
+                        self._detect_between(prev, good, float(prev.tangent @ (np.r_[good.z, good.value]
+                                                                              - np.r_[prev.z, prev.value])),
+                                             tf_prev, test_functions(good.multipliers), bifs, period)
                     pts.append(good)
                 bifs.append(Bifurcation("border_collision", good.value, period, None, reason or why, good))
                 end = f"border collision at {self.pb.name} = {good.value:.8g}: {reason or why}"
@@ -388,7 +389,7 @@ class Continuation:
                 self.progress.step()
             tf = test_functions(pt.multipliers)
             first = skip_first and len(pts) == 1
-            if not first:
+            if detect and not first:
                 self._detect_between(prev, pt, ds, tf_prev, tf, bifs, period)
             tf_prev = tf
             pts.append(pt)
