@@ -552,6 +552,21 @@ def cmd_sweep(args):
         lost = ", ".join(f"{k} x{v}" for k, v in q["lost"].items())
         print(f"  {args.param} = {q['value']:.6g}: " + ("; ".join(parts) or "no attractor")
               + (f" (lost: {lost})" if lost else ""))
+
+def cmd_reproduce(args):
+    from climb.planner.gallery import ENTRIES, build_gallery
+    only = None
+    if args.only:
+        only = [x.strip() for x in args.only.split(",")]
+        bad = [x for x in only if x not in ENTRIES]
+        if bad:
+            raise CliError(f"unknown gallery entry '{bad[0]}' (valid: {', '.join(ENTRIES)})")
+    entries = build_gallery(args.out, fast=args.fast, log=lambda msg: print(msg, file=sys.stderr), only=only)
+    if args.json:
+        _emit_json({"out": args.out, "entries": [{k: e[k] for k in ("id", "title", "figure", "verdict", "seconds")}
+                                                 for e in entries]})
+        return
+    print(f"gallery: {args.out}/gallery.md ({len(entries)} entries)")
 # -- end of nonlinear analysis commands ------------------------------------------------------
 
 
@@ -682,6 +697,13 @@ def build_parser():
     s.add_argument("--lyapunov-leaps", type=int, default=100, help="leaps for each attractor's exponent (0: none)")
     s.add_argument("--plot", metavar="FILE.png")
     s.set_defaults(func=cmd_sweep)
+
+    s = sub.add_parser("reproduce", help="recompute the thesis's bifurcation figures into a gallery (gallery.md + PNGs)")
+    s.add_argument("--fast", action="store_true", help="smaller sweeps: minutes on 2 cores")
+    s.add_argument("--out", default="docs", metavar="DIR", help="writes DIR/gallery.md and DIR/gallery/*.png")
+    s.add_argument("--only", metavar="ENTRY,...", help="recompute only these entries")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_reproduce)
     # -- end of nonlinear analysis --
     return ap
 

@@ -1039,7 +1039,32 @@ class Auditor:
             return out
         return self.compare(item, P, D, mapping, binds)
 
+    # -- readings (issue 10, item 7): a printed term may be a different but consistent model.
+    # An item's `fix` (symbol -> expression) is applied to the derived side for the default
+    # comparison (e.g. a model option the paper does not have, switched off); each of its
+    # `readings` ({name, description, fix}) is another model option. A printed form equal to
+    # a reading is "alternative_reading", not an error; one that a reading explains with fewer
+    # changes is reported with that reading's remaining changes.
     def compare(self, item, P, D, mapping, binds=None, suffix=""):
+        fix = _build_subs(item.raw.get("fix"), item.where)
+        res = self._compare_one(item, P, sp.sympify(D).xreplace(fix) if fix else D, mapping, binds, suffix)
+        readings = item.raw.get("readings") or []
+        if res["status"] != "differs" or not readings:
+            return res
+        for rd in readings:
+            name = str(rd.get("name", "reading"))
+            label = f"the alternative reading '{name}'" + (f" ({rd['description']})" if rd.get("description") else "")
+            Dr = sp.sympify(D).xreplace(_build_subs(rd.get("fix"), f"{item.where} readings.{name}"))
+            rr = self._compare_one(item, P, Dr, mapping, binds, f"{suffix}/{name}")
+            if rr["status"] == "equal":
+                return {**rr, "status": "alternative_reading", "reading": name,
+                        "detail": f"as printed it is {label}; the default model differs: {res['detail']}"}
+            if rr["status"] == "differs" and len(rr.get("changes") or [0]) < len(res.get("changes") or [0, 0]):
+                return {**rr, "reading": name,
+                        "detail": f"under {label}: {rr['detail']} (the default model: {res['detail']})"}
+        return res
+
+    def _compare_one(self, item, P, D, mapping, binds=None, suffix=""):
         binds = binds or {}
         item_symbols = {S(n) for n in _IDENT.findall(str(item.printed))}
         if item.solve_for:
@@ -1447,7 +1472,8 @@ def audit_model(model, published_path=None, _ctx=None) -> dict:
     for i, raw in enumerate(doc.get("items", [])):
         it = Item(raw, aud.defaults, f"{path.name}: items[{i}]")
         items.append(aud.run_item(it))
-    counts = {k: sum(1 for x in items if x["status"] == k) for k in ("equal", "differs", "not_comparable")}
+    counts = {k: sum(1 for x in items if x["status"] == k)
+              for k in ("equal", "differs", "not_comparable", "alternative_reading")}
     paper = doc.get("paper", {})
     return {"model": model, "published": path.name, "paper": paper.get("title", ""),
             "counts": counts, "items": items}
@@ -1527,6 +1553,10 @@ def write_errata(path=None, models=MODELS) -> str:
             if it.get("note"):
                 out.append(f"  - note: {it['note']}")
         out.append("")
+        alt = [it for it in res["items"] if it["status"] == "alternative_reading"]
+        if alt:
+            out += ["Alternative readings (a different but consistent model, selectable in the spec): " + "; ".join(
+                it["ref"] + (f" ({it['part']})" if it.get("part") else "") + f": {it['detail']}" for it in alt) + ".", ""]
         eq = [it for it in res["items"] if it["status"] == "equal"]
         if eq:
             out += ["Correct as printed: " + ", ".join(

@@ -144,7 +144,16 @@ def derive_phase(spec: Spec, phname: str) -> PhaseModel:
     D = sp.Integer(0)
     for d in spec.dampers:
         if phname in d["phases"]:
-            D += sp.Rational(1, 2) * d["coefficient"] * rate(d["rate_of"]) ** 2
+            if d.get("velocity") is not None:
+                v = inphase(d["velocity"])
+                # a drag: the velocity must be linear in the rates (D quadratic, Q = -c v dv/dqdot)
+                if any(sp.simplify(sp.diff(v, a, b)) != 0 for a in qda for b in qda):
+                    raise ValueError(f"{spec.path.name}: dampers.{d['name']}: velocity must be linear in the rates")
+                if all(sp.diff(v, b) == 0 for b in qda):
+                    raise ValueError(f"{spec.path.name}: dampers.{d['name']}: velocity has no rate in phase {phname}")
+                D += sp.Rational(1, 2) * d["coefficient"] * v ** 2
+            else:
+                D += sp.Rational(1, 2) * d["coefficient"] * rate(d["rate_of"]) ** 2
     Qa = sp.zeros(len(qa), 1)
     for i, a in enumerate(qda):
         Qa[i] = sp.expand(-sp.diff(D, a))

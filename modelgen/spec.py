@@ -148,7 +148,7 @@ class Spec:
     gravity: sp.Expr | None
     bodies: list
     springs: list              # dicts: name, stiffness, rest, length, phases
-    dampers: list              # dicts: name, coefficient, rate_of, phases
+    dampers: list              # dicts: name, coefficient, rate_of or velocity, phases
     forces: list               # dicts: name, generalized {coord: expr}, phases
     contacts: dict
     phases: dict
@@ -432,17 +432,28 @@ def load_spec(path) -> Spec:
     for i, dd in enumerate(raw.get("dampers", [])):
         key = f"dampers[{i}]"
         dd = r.table(key, dd)
-        rate = r.expr(key + ".rate_of", dd.get("rate_of"))
-        rdim = r.dim_of(key + ".rate_of", rate)
+        # rate_of: D = c/2 (d/dt expr)^2 (a damper on a coordinate, e.g. a torque damper at a pivot);
+        # velocity: D = c/2 v^2 with v an expression of the rates (a linear drag on a velocity
+        # component, e.g. zeta*psi_dot, the tangential velocity of a body on a leg)
+        if ("rate_of" in dd) == ("velocity" in dd):
+            r.fail(key, "a damper needs exactly one of rate_of (D = c/2 (d/dt expr)^2) or velocity "
+                   "(D = c/2 v^2, v linear in the coordinate rates)")
         coef = r.expr(key + ".coefficient", dd.get("coefficient"))
         cdim = r.dim_of(key + ".coefficient", coef)
-        # Rayleigh function c/2 (d rate/dt)^2 must be a power: kg m^2 s^-3
-        power = tuple(c + 2 * (a - b) for c, a, b in zip(cdim, rdim, time_dim))
+        if "velocity" in dd:
+            rate, vel = None, r.expr(key + ".velocity", dd.get("velocity"))
+            vdim = r.dim_of(key + ".velocity", vel)
+            what = f"c*({dd.get('velocity')})^2"
+        else:
+            rate, vel = r.expr(key + ".rate_of", dd.get("rate_of")), None
+            vdim = tuple(a - b for a, b in zip(r.dim_of(key + ".rate_of", rate), time_dim))
+            what = f"c*(d/dt {dd.get('rate_of')})^2"
+        # the Rayleigh function must be a power: kg m^2 s^-3
+        power = tuple(c + 2 * v for c, v in zip(cdim, vdim))
         if power != _d((1, 2, -3)):
-            r.fail(key + ".coefficient", f"damper coefficient units {U.format_dim(cdim)} do not make "
-                   f"c*(d/dt {dd.get('rate_of')})^2 a power")
+            r.fail(key + ".coefficient", f"damper coefficient units {U.format_dim(cdim)} do not make {what} a power")
         dampers.append({"name": r.text(key + ".name", dd.get("name")), "coefficient": coef,
-                        "rate_of": rate, "phases": _phase_list(r, key, dd, phases)})
+                        "rate_of": rate, "velocity": vel, "phases": _phase_list(r, key, dd, phases)})
     for i, fd in enumerate(raw.get("forces", [])):
         key = f"forces[{i}]"
         fd = r.table(key, fd)

@@ -56,7 +56,8 @@ def plot_branches(d, path, coordinate=0, title=None):
     ax2.set_xlabel(d["parameter"])
     h, lab = ax1.get_legend_handles_labels()
     ax1.legend(h, lab, fontsize=7, loc="best")
-    ax2.legend(fontsize=7, loc="best")
+    if d["bifurcations"]:
+        ax2.legend(fontsize=7, loc="best")
     ax1.set_title(title or f"{d['model']}: branches in {d['parameter']} (solid stable, dashed unstable)")
     fig.savefig(path)
     plt.close(fig)

@@ -531,7 +531,12 @@ def continue_branch(problem, z0, lam0, lo, hi, direction=0, switch=True, progres
                 b.detail += "; no period-2k branch found from it"
             for k in kids:
                 branches.append(k)
-                bifs.extend(k.bifurcations)
+                for nb in k.bifurcations:
+                    # the two directions of a period-2k branch are the same orbits (their points in
+                    # the other order): a bifurcation of one is one of the other
+                    if not any(o.type == nb.type and o.period == nb.period
+                               and abs(o.value - nb.value) <= 1e-6 * max(1.0, abs(nb.value)) for o in bifs):
+                        bifs.append(nb)
     bifs.sort(key=lambda b: (b.period, b.value))
     return branches, bifs
 

@@ -71,6 +71,7 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
+#define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -99,26 +100,27 @@ extern "C" {
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 static const casadi_int casadi_s0[3] = {4, 1, 1};
-static const casadi_int casadi_s1[3] = {9, 1, 1};
+static const casadi_int casadi_s1[3] = {10, 1, 1};
 static const casadi_int casadi_s2[3] = {2, 1, 1};
 static const casadi_int casadi_s3[3] = {1, 1, 1};
 static const casadi_int casadi_s4[3] = {6, 1, 1};
 static const casadi_int casadi_s5[3] = {2, 2, 1};
-static const casadi_int casadi_s6[10] = 
+static const casadi_int casadi_s6[3] = {7, 1, 1};
+static const casadi_int casadi_s7[10] = 
   {1, 6, 0, 1, 1, 1, 1, 1,
   1, 0};
-static const casadi_int casadi_s7[8] = {1, 4, 0, 1, 1, 1, 1, 0};
-static const casadi_int casadi_s8[23] = 
+static const casadi_int casadi_s8[8] = {1, 4, 0, 1, 1, 1, 1, 0};
+static const casadi_int casadi_s9[23] = 
   {4, 6, 0, 4, 8, 10, 12, 13,
   14, 0, 1, 2, 3, 0, 1, 2,
   3, 2, 3, 2, 3, 0, 1};
-static const casadi_int casadi_s9[12] = 
+static const casadi_int casadi_s10[12] = 
   {6, 4, 0, 0, 1, 3, 5, 5,
   2, 3, 2, 3};
-static const casadi_int casadi_s10[3] = {3, 1, 1};
-static const casadi_int casadi_s11[8] = {6, 1, 0, 4, 0, 1, 2, 3};
+static const casadi_int casadi_s11[3] = {3, 1, 1};
+static const casadi_int casadi_s12[8] = {6, 1, 0, 4, 0, 1, 2, 3};
 
-/* parkourbot_flight_base:(x[4],p[9])->(base[4]) */
+/* parkourbot_flight_base:(x[4],p[10])->(base[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -222,7 +224,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_base_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_flight_bias:(x[4],p[9])->(h[2]) */
+/* parkourbot_flight_bias:(x[4],p[10])->(h[2]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -324,7 +326,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_bias_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_flight_energy:(x[4],p[9])->(E) */
+/* parkourbot_flight_energy:(x[4],p[10])->(E) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -436,7 +438,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_energy_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_flight_kinematics:(x[4],p[9])->(bodies[6]) */
+/* parkourbot_flight_kinematics:(x[4],p[10])->(bodies[6]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -543,7 +545,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_kinematics_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_flight_mass_matrix:(x[4],p[9])->(M[2x2]) */
+/* parkourbot_flight_mass_matrix:(x[4],p[10])->(M[2x2]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -645,7 +647,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_mass_matrix_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_flight_max_duration:(p[9])->(T_max) */
+/* parkourbot_flight_max_duration:(p[10])->(T_max) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -746,7 +748,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_max_duration_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_flight_rhs:(x[4],p[9])->(xdot[4]) */
+/* parkourbot_flight_rhs:(x[4],p[10])->(xdot[4]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -851,7 +853,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_flight_rhs_nd:(xhat[4],groups[6])->(xhat_dot[4]) */
+/* parkourbot_flight_rhs_nd:(xhat[4],groups[7])->(xhat_dot[4]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -927,7 +929,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_flight_rhs_nd_name_out(casadi_int i)
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s4;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -955,7 +957,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_nd_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_flight_state_scale:(p[9])->(scale[4]) */
+/* parkourbot_flight_state_scale:(p[10])->(scale[4]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1058,7 +1060,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_state_scale_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_groups_to_params:(groups[6],p[9])->(p_new[9]) */
+/* parkourbot_groups_to_params:(groups[7],p[10])->(p_new[10]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1090,10 +1092,14 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=(a2*a0);
   a2=(a2*a3);
   if (res[0]!=0) res[0][6]=a2;
-  a2=arg[0]? arg[0][4] : 0;
-  if (res[0]!=0) res[0][7]=a2;
   a2=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][7]=a2;
+  a2=arg[0]? arg[0][6] : 0;
   if (res[0]!=0) res[0][8]=a2;
+  a2=arg[0]? arg[0][4] : 0;
+  a2=(a2*a0);
+  a2=(a2*a3);
+  if (res[0]!=0) res[0][9]=a2;
   return 0;
 }
 
@@ -1155,7 +1161,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_groups_to_params_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_groups_to_params_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s6;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1184,7 +1190,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_groups_to_params_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_guard_collapse:(x[6],p[9])->(g) */
+/* parkourbot_guard_collapse:(x[6],p[10])->(g) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1286,7 +1292,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_guard_collapse_jac:(x[6],p[9])->(dg_dx[1x6,1nz]) */
+/* parkourbot_guard_collapse_jac:(x[6],p[10])->(dg_dx[1x6,1nz]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1364,7 +1370,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_jac_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1385,7 +1391,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_jac_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_guard_fall_back:(x[4],p[9])->(g) */
+/* parkourbot_guard_fall_back:(x[4],p[10])->(g) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1494,7 +1500,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_guard_fall_back_jac:(x[4],p[9])->(dg_dx[1x4,1nz]) */
+/* parkourbot_guard_fall_back_jac:(x[4],p[10])->(dg_dx[1x4,1nz]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1572,7 +1578,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_fall_back_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1593,7 +1599,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_guard_liftoff:(x[6],p[9])->(g) */
+/* parkourbot_guard_liftoff:(x[6],p[10])->(g) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1693,7 +1699,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_guard_liftoff_jac:(x[6],p[9])->(dg_dx[1x6,1nz]) */
+/* parkourbot_guard_liftoff_jac:(x[6],p[10])->(dg_dx[1x6,1nz]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1771,7 +1777,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_jac_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1792,7 +1798,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_guard_touchdown:(x[4],p[9])->(g) */
+/* parkourbot_guard_touchdown:(x[4],p[10])->(g) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1901,7 +1907,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_guard_touchdown_jac:(x[4],p[9])->(dg_dx[1x4,1nz]) */
+/* parkourbot_guard_touchdown_jac:(x[4],p[10])->(dg_dx[1x4,1nz]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1979,7 +1985,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2000,7 +2006,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_params_to_groups:(p[9])->(groups[6]) */
+/* parkourbot_params_to_groups:(p[10])->(groups[7]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2029,10 +2035,14 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=(a0/a3);
   a0=(a0/a1);
   if (res[0]!=0) res[0][3]=a0;
-  a0=arg[0]? arg[0][7] : 0;
+  a0=arg[0]? arg[0][9] : 0;
+  a0=(a0/a3);
+  a0=(a0/a1);
   if (res[0]!=0) res[0][4]=a0;
-  a0=arg[0]? arg[0][8] : 0;
+  a0=arg[0]? arg[0][7] : 0;
   if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][8] : 0;
+  if (res[0]!=0) res[0][6]=a0;
   return 0;
 }
 
@@ -2100,7 +2110,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_params_to_groups_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_params_to_groups_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -2121,7 +2131,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_reset_liftoff:(x[6],p[9])->(x_plus[4]) */
+/* parkourbot_reset_liftoff:(x[6],p[10])->(x_plus[4]) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2240,7 +2250,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_reset_liftoff_jac:(x[6],p[9])->(dxplus_dx[4x6,14nz]) */
+/* parkourbot_reset_liftoff_jac:(x[6],p[10])->(dxplus_dx[4x6,14nz]) */
 static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2353,7 +2363,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_jac_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2374,7 +2384,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_reset_touchdown:(x[4],p[9])->(x_plus[6]) */
+/* parkourbot_reset_touchdown:(x[4],p[10])->(x_plus[6]) */
 static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2500,7 +2510,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_reset_touchdown_jac:(x[4],p[9])->(dxplus_dx[6x4,5nz]) */
+/* parkourbot_reset_touchdown_jac:(x[4],p[10])->(dxplus_dx[6x4,5nz]) */
 static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2591,7 +2601,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2612,7 +2622,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_scales:(p[9])->(length_time_mass[3]) */
+/* parkourbot_scales:(p[10])->(length_time_mass[3]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2693,7 +2703,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_scales_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_scales_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2714,7 +2724,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_scales_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* parkourbot_section_touchdown_from_state:(x[6],p[9])->(s[2]) */
+/* parkourbot_section_touchdown_from_state:(x[6],p[10])->(s[2]) */
 static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2825,7 +2835,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state_work_bytes(casa
   return 0;
 }
 
-/* parkourbot_section_touchdown_search_box:(p[9])->(low[2],high[2]) */
+/* parkourbot_section_touchdown_search_box:(p[10])->(low[2],high[2]) */
 static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2937,7 +2947,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box_work_bytes(casa
   return 0;
 }
 
-/* parkourbot_section_touchdown_to_state:(s[2],p[9])->(x[6]) */
+/* parkourbot_section_touchdown_to_state:(s[2],p[10])->(x[6]) */
 static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3066,7 +3076,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state_work_bytes(casadi
   return 0;
 }
 
-/* parkourbot_stance_base:(x[6],p[9])->(base[4]) */
+/* parkourbot_stance_base:(x[6],p[10])->(base[4]) */
 static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3185,12 +3195,12 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_base_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_stance_bias:(x[6],p[9])->(h[2]) */
+/* parkourbot_stance_bias:(x[6],p[10])->(h[2]) */
 static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=arg[1]? arg[1][5] : 0;
   a1=arg[0]? arg[0][2] : 0;
   a0=(a0*a1);
@@ -3216,6 +3226,11 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[1]? arg[1][6] : 0;
   a0=(a0*a6);
+  a7=arg[1]? arg[1][9] : 0;
+  a7=(a7*a6);
+  a8=casadi_sq(a3);
+  a7=(a7*a8);
+  a0=(a0+a7);
   a2=(a2*a3);
   a5=cos(a5);
   a2=(a2*a5);
@@ -3317,12 +3332,12 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_bias_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_stance_contact_force:(x[6],p[9])->(lambda[2],lambda_nt[2]) */
+/* parkourbot_stance_contact_force:(x[6],p[10])->(lambda[2],lambda_nt[2]) */
 static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=arg[1]? arg[1][5] : 0;
   a1=arg[0]? arg[0][2] : 0;
   a0=(a0*a1);
@@ -3343,7 +3358,12 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a7=(a7*a8);
   a7=(a7/a6);
   a1=sin(a1);
-  a6=(a7*a1);
+  a9=(a7*a1);
+  a3=(a3-a9);
+  a9=arg[1]? arg[1][9] : 0;
+  a9=(a9*a8);
+  a9=(a9*a6);
+  a6=(a9*a1);
   a3=(a3-a6);
   if (res[0]!=0) res[0][0]=a3;
   a0=(a0*a1);
@@ -3353,6 +3373,8 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=(a0+a4);
   a7=(a7*a2);
   a0=(a0+a7);
+  a9=(a9*a2);
+  a0=(a0+a9);
   if (res[0]!=0) res[0][1]=a0;
   if (res[1]!=0) res[1][0]=a3;
   if (res[1]!=0) res[1][1]=a0;
@@ -3448,7 +3470,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force_work_bytes(casadi_int *
   return 0;
 }
 
-/* parkourbot_stance_energy:(x[6],p[9])->(E) */
+/* parkourbot_stance_energy:(x[6],p[10])->(E) */
 static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3579,7 +3601,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_energy_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_stance_kinematics:(x[6],p[9])->(bodies[6]) */
+/* parkourbot_stance_kinematics:(x[6],p[10])->(bodies[6]) */
 static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3701,7 +3723,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_stance_mass_matrix:(x[6],p[9])->(M[2x2]) */
+/* parkourbot_stance_mass_matrix:(x[6],p[10])->(M[2x2]) */
 static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3806,7 +3828,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_stance_max_duration:(p[9])->(T_max) */
+/* parkourbot_stance_max_duration:(p[10])->(T_max) */
 static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3907,12 +3929,12 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_stance_rhs:(x[6],p[9])->(xdot[6x1,4nz]) */
+/* parkourbot_stance_rhs:(x[6],p[10])->(xdot[6x1,4nz]) */
 static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=arg[0]? arg[0][2] : 0;
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[0]? arg[0][3] : 0;
@@ -3942,6 +3964,11 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][2]=a2;
   a2=arg[1]? arg[1][6] : 0;
   a2=(a2*a1);
+  a7=arg[1]? arg[1][9] : 0;
+  a7=(a7*a1);
+  a8=casadi_sq(a4);
+  a7=(a7*a8);
+  a2=(a2+a7);
   a3=(a3*a4);
   a6=cos(a6);
   a3=(a3*a6);
@@ -3952,8 +3979,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a3=(a3*a4);
   a3=(a3*a0);
   a2=(a2+a3);
-  a4=casadi_sq(a4);
-  a5=(a5*a4);
+  a5=(a5*a8);
   a2=(a2/a5);
   a2=(-a2);
   if (res[0]!=0) res[0][3]=a2;
@@ -4026,7 +4052,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -4047,12 +4073,13 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_stance_rhs_nd:(xhat[6],groups[6])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
+/* parkourbot_stance_rhs_nd:(xhat[6],groups[7])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
 static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
   a00=arg[0]? arg[0][2] : 0;
   if (res[0]!=0) res[0][0]=a00;
   a01=arg[0]? arg[0][3] : 0;
@@ -4077,22 +4104,29 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a07=cos(a07);
   a09=(a03*a07);
   a09=(a05+a09);
-  a10=2.;
+  a10=arg[1]? arg[1][4] : 0;
   a10=(a10*a01);
-  a10=(a10*a00);
-  a10=(a10*a03);
-  a09=(a09+a10);
-  a10=casadi_sq(a03);
-  a09=(a09/a10);
+  a11=casadi_sq(a03);
+  a12=(a10*a11);
+  a09=(a09+a12);
+  a12=2.;
+  a12=(a12*a01);
+  a12=(a12*a00);
+  a12=(a12*a03);
+  a09=(a09+a12);
+  a09=(a09/a11);
   a09=(-a09);
   if (res[0]!=0) res[0][3]=a09;
   a09=(a04*a07);
-  a10=(a02*a07);
-  a09=(a09-a10);
-  a10=(a06*a07);
-  a09=(a09+a10);
+  a11=(a02*a07);
+  a09=(a09-a11);
+  a11=(a06*a07);
+  a09=(a09+a11);
   a05=(a05/a03);
-  a03=(a05*a08);
+  a11=(a05*a08);
+  a09=(a09-a11);
+  a10=(a10*a03);
+  a03=(a10*a08);
   a09=(a09-a03);
   if (res[1]!=0) res[1][0]=a09;
   a04=(a04*a08);
@@ -4102,6 +4136,8 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(a04+a06);
   a05=(a05*a07);
   a04=(a04+a05);
+  a10=(a10*a07);
+  a04=(a04+a10);
   if (res[1]!=0) res[1][1]=a04;
   return 0;
 }
@@ -4166,14 +4202,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_stance_rhs_nd_name_out(casadi_int i)
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s4;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     case 1: return casadi_s2;
     default: return 0;
   }
@@ -4195,7 +4231,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_stance_state_scale:(p[9])->(scale[6]) */
+/* parkourbot_stance_state_scale:(p[10])->(scale[6]) */
 static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4302,7 +4338,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_stance_time_scale:(p[9])->(t_scale) */
+/* parkourbot_stance_time_scale:(p[10])->(t_scale) */
 static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;

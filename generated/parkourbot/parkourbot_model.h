@@ -7,7 +7,7 @@
 #ifndef PARKOURBOT_MODEL_H
 #define PARKOURBOT_MODEL_H
 
-#define PARKOURBOT_N_PARAMS 9
+#define PARKOURBOT_N_PARAMS 10
 #define PARKOURBOT_P_m 0 /* kg: body mass */
 #define PARKOURBOT_P_l0 1 /* m: leg rest length */
 #define PARKOURBOT_P_d 2 /* m: wall width (distance between the walls) */
@@ -17,6 +17,7 @@
 #define PARKOURBOT_P_c_psi 6 /* N*m*s: pivot damping coefficient (Table 5.1 prints the unit Ns) */
 #define PARKOURBOT_P_psi0 7 /* rad: leg angle at touch-down (30 deg, Fig 5.6a) */
 #define PARKOURBOT_P_zeta0_hat 8 /* 1: leg length at touch-down over l0 (retraction, energy input) */
+#define PARKOURBOT_P_c_t 9 /* N*s/m: linear drag on the body's velocity across the leg (Eq 5.3's reading of -c_psi_hat psi_hat'; 0: the torque damper c_psi only) */
 
 static const double parkourbot_default_params[PARKOURBOT_N_PARAMS] = {
     1.54, /* m */
@@ -27,7 +28,8 @@ static const double parkourbot_default_params[PARKOURBOT_N_PARAMS] = {
     1.0, /* c_zeta */
     1.0, /* c_psi */
     0.5235987755982988, /* psi0 */
-    0.93 /* zeta0_hat */
+    0.93, /* zeta0_hat */
+    0.0 /* c_t */
 };
 
 #define PARKOURBOT_FLIGHT_NX 4

@@ -1,0 +1,81 @@
+"""Benchmark of the nonlinear analysis (issue 10), as multiples of one careful scipy map.
+
+The baseline is climb.bench's hand-written scipy DSAC map (sympy-lambdified equations,
+solve_ivp DOP853 at rtol 1e-11 with directed terminal events), measured in the same run.
+Targets (issue 10): the DSAC continuation in omega over [8, 30] at I1 = 1e-3 with branch
+switching at the doubling in <= 10 s; an orbit diagram of 200 values x 20 initial conditions
+x 300 leaps in <= 30 s with the compiled engine. By default the orbit diagram is measured at
+a reduced size and its time per map is reported with the extrapolation to the full size;
+--full runs the full size. Times on a shared machine vary; the ratios are what to compare.
+
+    python benchmarks/analysis_bench.py [--full] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--full", action="store_true")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    from climb.bench import _scipy_dsac
+    from climb.planner.continuation import continue_branch, model_problem
+    from climb.planner.model import load_model
+    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sweep import orbit_diagram
+
+    m = load_model("dsac")
+    p = m.with_params({"I1": 1e-3, "omega": 10.0})
+    orbit = find_fixed_point(m, "release", p, guesses=[[0.4708, -2.4174, 3.4994]])
+    s = orbit.points[0]
+    scipy_map = _scipy_dsac(p)
+    scipy_map(s)
+    t0 = time.perf_counter()
+    n = 5
+    for _ in range(n):
+        scipy_map(s)
+    t_map = (time.perf_counter() - t0) / n
+
+    t0 = time.perf_counter()
+    pb, z0, lam0 = model_problem(m, "release", p, "omega", guesses=[s])
+    branches, bifs = continue_branch(pb, z0, lam0, 8.0, 30.0)
+    t_cont = time.perf_counter() - t0
+    pd = [b.value for b in bifs if b.type == "period_doubling" and b.period == 1]
+
+    V, N, L = (200, 20, 300) if args.full else (4, 5, 100)
+    t0 = time.perf_counter()
+    _pts, engine = orbit_diagram(m, "release", p, "omega", np.linspace(10, 20, V), ics=N, leaps=L,
+                                 discard=L // 2, lyapunov_leaps=0)
+    t_sweep = time.perf_counter() - t0
+    per_map = t_sweep / (V * N * L)
+    full_est = per_map * 200 * 20 * 300
+    res = {
+        "scipy_map_ms": t_map * 1e3,
+        "continuation_s": t_cont, "continuation_in_scipy_maps": t_cont / t_map,
+        "continuation_points": sum(len(b.points) for b in branches), "doubling_at": pd,
+        "sweep_size": [V, N, L], "sweep_engine": engine, "sweep_s": t_sweep,
+        "sweep_per_map_ms": per_map * 1e3, "sweep_per_map_in_scipy_maps": per_map / t_map,
+        "sweep_full_size_estimate_s": full_est,
+        "targets": {"continuation_s": 10.0, "sweep_full_size_s": 30.0},
+    }
+    if args.json:
+        json.dump(res, sys.stdout, indent=1)
+        print()
+        return
+    print(f"scipy baseline: one DSAC map {t_map * 1e3:.1f} ms")
+    print(f"continuation omega in [8, 30] with branch switching: {t_cont:.1f} s = {t_cont / t_map:.0f} scipy maps "
+          f"({res['continuation_points']} points, doubling at {', '.join(f'{v:.6f}' for v in pd)}); target 10 s")
+    print(f"orbit diagram {V} x {N} x {L} ({engine}): {t_sweep:.1f} s, {per_map * 1e3:.2f} ms per map = "
+          f"{per_map / t_map:.3f} scipy maps; full size 200 x 20 x 300 "
+          f"{'measured' if args.full else 'estimated'} {full_est:.0f} s; target 30 s (compiled engine)")
+
+
+if __name__ == "__main__":
+    main()
