@@ -67,6 +67,8 @@ __all__ = [
     "jamming_feasible",
     "jamming_force_range",
     "jamming_omega_min",
+    "FORCE_DIRECTIONS",
+    "force_phase",
     "jamming_omega_min_vertex",
     "jamming_printed_terms",
     "jamming_omega_min_printed",
@@ -315,11 +317,34 @@ def jamming_force_range(params: Optional[dict] = None,
     return (max(0.0, float(lo.x[4])), F_hi)
 
 
-def jamming_omega_min(params: Optional[dict] = None, phase: float = 0.0) -> float:
+#: Readings of the eccentric force's direction in the jammed pose (issue 10, item 7):
+#: "perpendicular" to the body axis (phase 0, what Eq. 4.8's sec(theta_m) implies; the
+#: default) or "horizontal" (phase theta_m: u = (cos(theta_m - phase), -sin(theta_m - phase))
+#: in the world frame, see the module docstring). docs/dtar.md gives both numbers.
+FORCE_DIRECTIONS = ("perpendicular", "horizontal")
+
+
+def force_phase(direction: str = "perpendicular", params: Optional[dict] = None) -> float:
+    """The phase of F (see jammed_pose) that points it in the named direction."""
+    if direction not in FORCE_DIRECTIONS:
+        raise ValueError(f"unknown force direction '{direction}' (valid: {', '.join(FORCE_DIRECTIONS)})")
+    if direction == "perpendicular":
+        return 0.0
+    th = theta_m(resolve_params(params))
+    if th is None:
+        raise ValueError("the jammed pose does not exist for these parameters (no theta_m)")
+    return th
+
+
+def jamming_omega_min(params: Optional[dict] = None, phase: float = 0.0,
+                      direction: Optional[str] = None) -> float:
     """Minimum omega for jamming from the LP: sqrt(F_lo / (m e)).  ``inf`` if the
     contacts can never balance the load (e.g. mu = 0); 0 if the jam is
-    self-locking (wedged, see :func:`wedged`)."""
+    self-locking (wedged, see :func:`wedged`). ``direction`` (one of
+    FORCE_DIRECTIONS) overrides ``phase``."""
     p = resolve_params(params)
+    if direction is not None:
+        phase = force_phase(direction, p)
     F_lo, _ = jamming_force_range(p, phase)
     if math.isinf(F_lo):
         return math.inf

@@ -251,36 +251,83 @@ def dsac_limping(out, fast, log, omega_entry):
             "here": here, "verdict": verdict, "data": {}}
 
 
-def parkourbot_fig56(out, fast, log):
-    """Fig 5.6 (a)-(c): the ParkourBot's gaits and their multipliers."""
+def _pk_fig56(m, p):
     from .poincare import find_fixed_point
-    m = load_model("parkourbot")
-    p = m.with_params(PK_PRINTED)
-    rows = []
-    o = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS])
-    rows.append(("(a) period 1, psi0 = 30 deg, zeta0_hat = 0.93", 0.9007, o.max_abs_multiplier))
+    a = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS]).max_abs_multiplier
     c2 = [{"zeta0_hat": 0.87}, {"zeta0_hat": 0.90}]
-    o = find_fixed_point(m, "touchdown", p, period=2, controls=c2, guesses=[PK_GUESS])
-    rows.append(("(b) period 2, zeta0_hat 0.87 / 0.90", 0.8652, o.max_abs_multiplier))
+    b = find_fixed_point(m, "touchdown", p, period=2, controls=c2, guesses=[PK_GUESS]).max_abs_multiplier
     c4 = [{"zeta0_hat": 0.90, "psi0": 30 * DEG}, {"zeta0_hat": 0.95, "psi0": 35 * DEG}]
-    o = find_fixed_point(m, "touchdown", p, period=4, controls=c4, guesses=[PK_GUESS])
-    rows.append(("(c) period 4, psi0 30 / 35 deg, zeta0_hat 0.90 / 0.95", 0.5746, o.max_abs_multiplier))
-    worst = max(abs(h - t) / t for _l, t, h in rows)
-    here = ("max |multiplier| with Table 5.1's printed damping values used as Eq 5.3's groups: " +
-            "; ".join(f"{lab}: {h:.4f} (thesis {t:.4f})" for lab, t, h in rows) + ".")
-    return {"id": "parkourbot-fig56", "title": "ParkourBot: Fig 5.6 (a)-(c)", "figure": None,
-            "thesis": "max |multiplier| 0.9007, 0.8652, 0.5746.",
-            "here": here,
-            "verdict": ("reproduced to 3 digits" if worst < 5e-3 else
-                        f"not reproduced to 3 digits (worst {worst * 100:.1f} %): the damping reading of item 7 "
-                        "(a drag force on the body's velocity) is not in the spec yet"),
+    c = find_fixed_point(m, "touchdown", p, period=4, controls=c4, guesses=[PK_GUESS]).max_abs_multiplier
+    return np.array([a, b, c])
+
+
+PK_THESIS = np.array([0.9007, 0.8652, 0.5746])
+# least-squares fit of (c_zeta_hat, c_t_hat) in the drag reading to the three printed multipliers
+# (recomputed in the full mode; the fast mode evaluates the model at these values)
+PK_DRAG_FIT = (0.4674, 0.4776)
+
+
+def parkourbot_fig56(out, fast, log):
+    """Fig 5.6 (a)-(c): the ParkourBot's gaits and their multipliers under the damping readings."""
+    m = load_model("parkourbot")
+    rows = []
+    rows.append(("torque damper, Table 5.1's printed values as the groups (c_zeta_hat 0.4770, c_psi_hat 0.2276)",
+                 _pk_fig56(m, m.with_params(PK_PRINTED))))
+    rows.append(("drag on the body's velocity (Eq 5.3 as printed), c_zeta_hat = c_t_hat = 0.4770 "
+                 "(c/sqrt(g/l0) with c_zeta = c_psi = 1, as Table 5.1 computes c_zeta_hat)",
+                 _pk_fig56(m, m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770}))))
+    fit = PK_DRAG_FIT
+    if not fast:
+        from scipy.optimize import least_squares
+
+        def resid(x):
+            return _pk_fig56(m, m.with_params({"c_psi": 0.0, "c_zeta_hat": x[0], "c_t_hat": x[1]})) - PK_THESIS
+        fit = tuple(least_squares(resid, PK_DRAG_FIT, diff_step=1e-3, max_nfev=30).x)
+    rows.append((f"drag reading, coefficients fitted to the three printed values (c_zeta_hat {fit[0]:.4f}, "
+                 f"c_t_hat {fit[1]:.4f})",
+                 _pk_fig56(m, m.with_params({"c_psi": 0.0, "c_zeta_hat": fit[0], "c_t_hat": fit[1]}))))
+    errs = [float(np.max(np.abs(v - PK_THESIS) / PK_THESIS)) for _l, v in rows]
+    here = " ".join(f"{lab}: {v[0]:.4f}, {v[1]:.4f}, {v[2]:.4f} (worst {e * 100:.2f} %)."
+                    for (lab, v), e in zip(rows, errs))
+    return {"id": "parkourbot-fig56", "title": "ParkourBot: Fig 5.6 (a)-(c) and the damping readings (item 7)",
+            "figure": None,
+            "thesis": "max |multiplier| 0.9007 (a: period 1, psi0 = 30 deg, zeta0_hat = 0.93), 0.8652 (b: period 2, "
+                      "zeta0_hat 0.87 / 0.90), 0.5746 (c: period 4, psi0 30 / 35 deg, zeta0_hat 0.90 / 0.95).",
+            "here": here + " The spec's default keeps Table 5.1's physical dampers (c_zeta = c_psi = 1, no drag); "
+                           "the drag reading is `--set c_psi=0 --set c_zeta_hat=0.4770 --set c_t_hat=0.4770`.",
+            "verdict": (f"reproduced under the drag reading: within {errs[1] * 100:.1f} % with the printed "
+                        f"coefficient, to 3 digits ({errs[2] * 100:.2f} %) with two fitted coefficients for three "
+                        f"numbers; the torque-damper reading is {errs[0] * 100:.0f} % off"),
+            "data": {"errors": errs}}
+
+
+def dtar_readings(out, fast, log):
+    """DTAR Eq 4.14 and the eccentric force's direction (item 7)."""
+    from . import dtar
+    p = dtar.resolve_params()
+    v = dtar.climb_rate(p)
+    perp = dtar.jamming_omega_min(p, direction="perpendicular")
+    horiz = dtar.jamming_omega_min(p, direction="horizontal")
+    printed = dtar.jamming_omega_min_printed(p)
+    rel = abs(v - dtar.PRINTED_V_EQ_4_14) / dtar.PRINTED_V_EQ_4_14
+    return {"id": "dtar-readings", "title": "DTAR: Eq 4.14 and the force direction in the jammed pose (item 7)",
+            "figure": None,
+            "thesis": f"Eq 4.14: V = {dtar.PRINTED_V_EQ_4_14} m/s at Table 4.1; Eq 4.8-4.10's jamming threshold with a "
+                      "sec(theta_m) factor (F perpendicular to the body).",
+            "here": f"Eq 4.13 at Table 4.1: V = {v:.6f} m/s ({rel * 100:.3f} % from the printed value). Jamming "
+                    f"threshold from the contact LP: {perp:.2f} rad/s with F perpendicular to the body (the default "
+                    f"reading), {horiz:.2f} rad/s with F horizontal; the printed formula's real reading gives "
+                    f"{printed:.2f} rad/s, {abs(printed - horiz) / horiz * 100:.1f} % from the horizontal reading.",
+            "verdict": ("Eq 4.14 reproduced" if rel < 5e-4 else "Eq 4.14 not reproduced") +
+                       "; both force directions documented (docs/dtar.md), both far below Table 4.1's 600 rad/s",
             "data": {}}
 
 
 def parkourbot_energy(out, fast, log):
     """Fig 5.7: the energy input (zeta0_hat) sweep with multipliers and climb per leap."""
     m = load_model("parkourbot")
-    p = m.with_params(PK_PRINTED)
+    # the drag reading with the printed coefficient (the reading that reproduces Fig 5.6)
+    p = m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770})
     pb, branches, bifs, d = _continue(m, "touchdown", p, "zeta0_hat", 0.85, 0.99, [PK_GUESS], switch=False)
     import matplotlib.pyplot as plt
     pts = d["branches"][0]["points"]
@@ -308,20 +355,21 @@ def parkourbot_energy(out, fast, log):
     path = out / "parkourbot_energy.png"
     fig.savefig(path)
     plt.close(fig)
-    here = (f"Continuation in zeta0_hat over [0.85, 0.99]: max |multiplier| rises from {mu.min():.3f} to "
+    here = (f"Drag reading (c_zeta_hat = c_t_hat = 0.4770). Continuation in zeta0_hat over [0.85, 0.99]: max |multiplier| rises from {mu.min():.3f} to "
             f"{mu.max():.3f} with zeta0_hat (less energy, less stable); bifurcations: {_fmt_bifs(bifs, 'zeta0_hat')}"
             + (f"; climbing stops (jumping in place) at zeta0_hat = {zero:.4f}" if zero is not None else "") + ".")
     return {"id": "parkourbot-energy", "title": "ParkourBot: energy input sweep (Fig 5.7)", "figure": path.name,
             "thesis": "Higher energy input (more leg retraction, smaller zeta0_hat) gives smaller multipliers; a "
                       "critical zeta0_hat separates climbing up from climbing down.",
             "here": here,
-            "verdict": "reproduced qualitatively (the trend and the critical zeta0_hat); the numbers depend on the "
-                       "damping reading (item 7)" if mu[0] < mu[-1] else "not reproduced",
+            "verdict": ("reproduced qualitatively (the trend" + (", and a critical zeta0_hat between climbing up "
+                                                                  "and down)" if zero is not None else ")")
+                        if mu[0] < mu[-1] else "not reproduced"),
             "data": {"d": d}}
 
 
 ENTRIES = ("dsac_omega", "dsac_inertia", "dsac_amplitude", "dsac_sweep", "dsac_spectra", "dsac_limping",
-           "parkourbot_fig56", "parkourbot_energy")
+           "parkourbot_fig56", "parkourbot_energy", "dtar_readings")
 
 
 def build_gallery(out_dir="docs", fast=True, log=print, only=None):

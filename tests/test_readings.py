@@ -101,3 +101,28 @@ def test_fig_5_6_under_the_drag_reading():
     # multipliers; the torque reading with the printed values is 2.6-10 % off
     assert np.max(np.abs(drag - thesis) / thesis) < 3e-3
     assert np.max(np.abs(torque - thesis) / thesis) > 2e-2
+
+
+# -- the DTAR's eccentric force direction in the jammed pose -------------------------------------
+def test_dtar_force_direction_readings():
+    """Perpendicular to the body (Eq 4.8's sec theta_m, the default) against horizontal: the LP
+    threshold for each, checked against an independent hand statics: with the force
+    horizontal, the jam threshold is the LP's with the phase that makes u = (1, 0)."""
+    from climb.planner import dtar
+    p = dtar.resolve_params()
+    th = dtar.theta_m(p)
+    perp = dtar.jamming_omega_min(p, direction="perpendicular")
+    horiz = dtar.jamming_omega_min(p, direction="horizontal")
+    assert perp == dtar.jamming_omega_min(p, 0.0)
+    # the world-frame direction of F at the horizontal phase is (1, 0)
+    u = dtar.jammed_pose(p, dtar.force_phase("horizontal", p))["u"]
+    assert np.allclose(u, [1.0, 0.0], atol=1e-12)
+    # the vertex closed form (a different computation) agrees for both readings
+    assert abs(dtar.jamming_omega_min_vertex(p, th) - horiz) < 1e-6 * horiz
+    # perpendicular is the corrected Eq 4.8 (228.19 rad/s); horizontal is 4 % lower, within
+    # 0.2 % of the printed formula's real reading (219.40 rad/s, docs/dtar.md)
+    assert abs(perp - dtar.jamming_omega_min_corrected(p)) < 1e-6 * perp
+    assert horiz < perp
+    assert abs(horiz - dtar.jamming_omega_min_printed(p)) / horiz < 3e-3
+    with pytest.raises(ValueError, match="valid: perpendicular, horizontal"):
+        dtar.force_phase("diagonal")
