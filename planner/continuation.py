@@ -344,9 +344,10 @@ class Continuation:
         """Bisection on the step length for the last step at which the orbit still verifies."""
         a, b = 0.0, ds
         good, reason = prev, None
-        # to 1e-7 of the step: the border is where the event-located simulation stops agreeing,
-        # which its own event tolerances fix only to about that
-        while b - a > 1e-7 * max(1.0, ds):
+        # to 1e-7 in the parameter (the border is where the event-located simulation stops
+        # agreeing, which its own event tolerances fix only to about that)
+        lam_rate = max(abs(prev.tangent[-1]), 1e-3)
+        while (b - a) * lam_rate > 1e-7 * max(1.0, abs(prev.value)) and b - a > 1e-12:
             m = 0.5 * (a + b)
             pt, why = self._trial(prev, m)
             if pt is None:
@@ -474,6 +475,16 @@ def switch_at_doubling(cont: Continuation, bif: Bifurcation, ds0=None):
             if pt.tangent @ d < 0:
                 pt.tangent = -pt.tangent
             starts.append(pt)
+    cont2.mirrored = False
+    if len(starts) == 2:
+        # the two directions of a doubling's period-2k branch are the same orbits with their
+        # points in the other order (s -> P^k(s)); then one is followed, not both
+        a, b = starts
+        sa, sb = pb2.point(a.z), pb2.point(b.z)
+        img = pb1.iterate_point(b.z[:len(at.z)] if isinstance(pb1, ShootingProblem) else b.z, b.value, pb1.period)
+        if np.all(np.isfinite(img)) and pb2.gap(img, sa) < 0.1 * pb2.gap(sa, sb):
+            starts = [a]
+            cont2.mirrored = True
     return cont2, starts
 
 
@@ -529,6 +540,9 @@ def continue_branch(problem, z0, lam0, lo, hi, direction=0, switch=True, progres
             b.criticality = criticality(main, b, kids)
             if not kids:
                 b.detail += "; no period-2k branch found from it"
+            elif cont2.mirrored:
+                b.detail += (f"; the period-{2 * b.period} branch leaves along the flip eigenvector, its other "
+                             "direction is the same orbits with their points swapped")
             for k in kids:
                 branches.append(k)
                 for nb in k.bifurcations:

@@ -48,7 +48,8 @@ def test_logistic_doubling_location_criticality_and_period_two_branch():
         assert abs(q.z[0] - (1 - 1 / q.value)) < 1e-9
         assert abs(q.multipliers[0].real - (2 - q.value)) < 1e-8
     two = [b for b in branches if b.period == 2]
-    assert len(two) == 2
+    # one branch: its other direction is the same orbits with the two points swapped
+    assert len(two) == 1 and "points swapped" in pd[0].detail
     for b in two:
         assert len(b.points) > 5
         for q in b.points:
