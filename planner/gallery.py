@@ -368,8 +368,71 @@ def parkourbot_energy(out, fast, log):
             "data": {"d": d}}
 
 
+def parkourbot_height_control(out, fast, log):
+    """Sec 5.4, Fig 5.11-5.12: a PI law on the energy input at each touch-down holding 55 cm."""
+    import matplotlib.pyplot as plt
+
+    from .control import PID, closed_loop
+    from .poincare import find_fixed_point
+    m = load_model("parkourbot")
+    p = m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770})
+    o = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS])
+    ctl = PID(target=0.55, kp=0.2, ki=0.05, u_ref=0.955)
+    run = closed_loop(m, "touchdown", o.points[0], p, ctl, leaps=80)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(5.6, 4.6), sharex=True)
+    a1.plot(run.times, run.heights * 100, ".-", ms=3)
+    a1.axhline(55, color="0.4", ls=":", lw=0.8)
+    a1.set_ylabel("height at touch-down [cm]")
+    a2.plot(run.times, run.inputs, ".-", ms=3, color="C2")
+    a2.set_ylabel("zeta0_hat (energy input)")
+    a2.set_xlabel("t [s]")
+    a1.set_title("ParkourBot: closed-loop height control (PI on zeta0_hat per touch-down)")
+    path = out / "parkourbot_height_control.png"
+    fig.savefig(path)
+    plt.close(fig)
+    tail = run.heights[-20:]
+    err = float(np.max(np.abs(tail - 0.55))) if len(tail) else np.inf
+    return {"id": "parkourbot-height", "title": "ParkourBot: closed-loop height control (Sec 5.4, Fig 5.11-5.12)",
+            "figure": path.name,
+            "thesis": "A PID on the energy input at each touch-down, from the height error at the section, holds the "
+                      "robot at 55 cm (experiment; the gains are not given).",
+            "here": f"Drag reading, PI gains kp = 0.2, ki = 0.05 (per metre of error, on zeta0_hat): {run.outcome}; over "
+                    f"the last 20 of 80 leaps the height stays within {err * 1000:.1f} mm of 55 cm and the input settles "
+                    f"at zeta0_hat = {run.inputs[-1]:.4f} (the jump-in-place input).",
+            "verdict": "reproduced in simulation" if err < 0.01 else "not reproduced", "data": {}}
+
+
+def dsac_prototype(out, fast, log):
+    """Table 3.2 / Fig 3.28-3.31: the period-2 prototype gait (A = 0.27, omega = 16.5, gamma = 0.769)."""
+    from .sweep import orbit_diagram
+    m = load_model("dsac")
+    t32 = dict(m1=0.09, m2=0.3, l1=0.135, b1=0.13, b2=0.1, I1=2.5e-3, I2=1e-8, d_wall=0.08, g=0.9807,
+               omega=16.5, A=0.27)
+    parts = []
+    found2 = False
+    for label, extra in (("Table 3.2", {}), ("with Fig 3.27's A = 0.65, d_wall = 0.06", {"A": 0.65, "d_wall": 0.06})):
+        p = m.with_params({**t32, **extra})
+        for strict in (True, False):
+            pts, _e = orbit_diagram(m, "release", p, "omega", [16.5], ics=16 if fast else 64, leaps=200,
+                                    discard=150, lyapunov_leaps=0, strict_entry=strict)
+            atts = pts[0].attractors
+            found2 |= any(a.period == 2 for a in atts)
+            desc = "; ".join(f"{'no period' if a.period is None else 'period ' + str(a.period)} x{a.count}, climb "
+                             f"{a.climb_per_leap * 1e3:.1f} mm/leap" for a in atts if a.climb_per_leap is not None) \
+                or "no attractor"
+            parts.append(f"{label}, {'unilateral contact' if strict else 'the thesis contact reading'}: {desc}")
+    return {"id": "dsac-prototype", "title": "DSAC prototype: the period-2 gait of Table 3.2 (Fig 3.28-3.31)",
+            "figure": None,
+            "thesis": "A period-2 climbing gait of the prototype with Table 3.2's parameters (omega = 16.5 rad/s, "
+                      "A = 0.27 rad, gamma = 0.769), correlated with simulation.",
+            "here": "Forward iteration from a Sobol sample of the release section: " + ". ".join(parts) + ".",
+            "verdict": "reproduced" if found2 else "not reproduced: no period-2 attractor from these initial conditions",
+            "data": {}}
+
+
 ENTRIES = ("dsac_omega", "dsac_inertia", "dsac_amplitude", "dsac_sweep", "dsac_spectra", "dsac_limping",
-           "parkourbot_fig56", "parkourbot_energy", "dtar_readings")
+           "dsac_prototype", "parkourbot_fig56", "parkourbot_energy", "parkourbot_height_control",
+           "dtar_readings")
 
 
 def build_gallery(out_dir="docs", fast=True, log=print, only=None):
