@@ -1,0 +1,55 @@
+"""`climb reproduce` (planner.gallery): the gallery is rebuilt from computed numbers.
+
+* two cheap entries rebuilt into a temporary folder: gallery.md names them with the thesis,
+  the toolchain's numbers and a verdict; the ParkourBot entry's numbers are those of a direct
+  fixed-point computation (the same readings, computed here);
+* an unknown entry is one clear error;
+* entries with figures write their PNGs (--full: the whole fast gallery, a minute or two).
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from conftest import ROOT, model
+
+PY = sys.executable
+
+
+def _climb(*args, timeout=900):
+    return subprocess.run([PY, "-m", "climb.cli", *args], capture_output=True, text=True, cwd=ROOT, timeout=timeout)
+
+
+def test_reproduce_two_entries(tmp_path):
+    from climb.planner.poincare import find_fixed_point
+    r = _climb("reproduce", "--fast", "--only", "parkourbot_fig56,dtar_readings", "--out", str(tmp_path), "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert [e["id"] for e in d["entries"]] == ["parkourbot-fig56", "dtar-readings"]
+    md = (tmp_path / "gallery.md").read_text()
+    for word in ("**Thesis.**", "**Here.**", "**Verdict.**", "0.9007"):
+        assert word in md
+    m = model("parkourbot")
+    o = find_fixed_point(m, "touchdown", m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770}),
+                         guesses=[[-0.4555, -0.1347]])
+    assert f"{o.max_abs_multiplier:.4f}" in md
+
+
+def test_reproduce_unknown_entry():
+    r = _climb("reproduce", "--only", "nope")
+    assert r.returncode != 0 and "unknown gallery entry 'nope'" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_reproduce_entries_with_figures(tmp_path, full):
+    only = [] if full else ["--only", "parkourbot_energy,parkourbot_height_control"]
+    r = _climb("reproduce", "--fast", "--out", str(tmp_path), "--json", *only)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    for e in d["entries"]:
+        if e["figure"]:
+            assert (tmp_path / "gallery" / e["figure"]).stat().st_size > 10000
+    assert np.all([e["verdict"] for e in d["entries"]])
