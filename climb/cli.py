@@ -701,7 +701,7 @@ def build_parser():
     s = sub.add_parser("reproduce", help="recompute the thesis's bifurcation figures into a gallery (gallery.md + PNGs)")
     s.add_argument("--fast", action="store_true", help="smaller sweeps: minutes on 2 cores")
     s.add_argument("--out", default="docs", metavar="DIR", help="writes DIR/gallery.md and DIR/gallery/*.png")
-    s.add_argument("--only", metavar="ENTRY,...", help="recompute only these entries")
+    s.add_argument("--only", metavar="ENTRY,...", help="a partial gallery of these entries only (use with --out)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_reproduce)
     # -- end of nonlinear analysis --

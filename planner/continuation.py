@@ -556,18 +556,13 @@ def continue_branch(problem, z0, lam0, lo, hi, direction=0, switch=True, progres
 
 
 def _join(halves):
+    """One branch from the two halves run from the same start (a: lambda increasing first)."""
     if len(halves) == 1:
         return halves[0]
     a, b = halves
-    pts = list(reversed(b.points[1:])) + a.points
-    pts.sort(key=lambda q: q.value) if _monotone(pts) else None
-    return Branch(a.period, pts, b.bifurcations + a.bifurcations, f"{b.end}; {a.end}", a.problem)
-
-
-def _monotone(pts):
-    v = np.array([q.value for q in pts])
-    d = np.diff(v)
-    return bool(np.all(d >= 0) or np.all(d <= 0))
+    pts = list(reversed(b.points[1:])) + a.points          # ordered along the branch
+    return Branch(a.period, pts, b.bifurcations + a.bifurcations,
+                  f"decreasing {a.problem.name}: {b.end}; increasing: {a.end}", a.problem)
 
 
 def model_problem(model, section, p, name, period=1, guesses=None, controls=None, strict_entry=True):

@@ -85,49 +85,74 @@ def dsac_inertia(out, fast, log):
             "data": {"d": d}}
 
 
-def dsac_amplitude(out, fast, log, doubling_branch=None):
-    """Item 8: the doubling curve in (omega, A): which amplitude puts the doubling at omega = 15."""
-    import matplotlib.pyplot as plt
-
+def _doubling_curve(mu_name, lo, hi, strict_entry=True):
     from .bifurcation import continue_curve, crossing
     from .continuation import continue_branch, model_problem
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 25.5})
-    pb, z0, lam0 = model_problem(m, "release", p, "omega", guesses=[[0.4339, -4.71, 3.50]])
+    pb, z0, lam0 = model_problem(m, "release", p, "omega", guesses=[[0.4339, -4.71, 3.50]],
+                                 strict_entry=strict_entry)
     _b, bifs = continue_branch(pb, z0, lam0, 25.5, 26.5, switch=False)
     pd = [b for b in bifs if b.type == "period_doubling"][0]
-    lo = 0.75 if fast else 0.4
-    curve, cont = continue_curve(pb, pd, "A", lo, 1.25)
-    c15 = crossing(curve, cont, 15.0)
-    A = np.array([q.value for q in curve.points])
-    w = np.array([q.z[-1] for q in curve.points])
-    fig, ax = plt.subplots(figsize=(5.2, 3.6))
-    ax.plot(A, w, "-", color="tab:red", lw=1.5, label="period doubling of the period-1 gait")
-    ax.axhline(15.0, color="0.4", lw=0.8, ls=":", label="omega = 15 (the thesis's doubling)")
-    ax.plot([0.8], [pd.value], "o", color="k", mfc="none", label=f"Table 3.1 A = 0.8: omega = {pd.value:.3f}")
+    curve, cont = continue_curve(pb, pd, mu_name, lo, hi)
+    return pd, curve, crossing(curve, cont, 15.0)
+
+
+def dsac_amplitude(out, fast, log):
+    """Item 8: doubling curves in (A, omega) and (I1, omega): which change puts the doubling at omega = 15."""
+    import matplotlib.pyplot as plt
+    pd, curve, c15 = _doubling_curve("A", 0.78 if fast else 0.4, 1.25)
+    _pd, curve_tc, c15_tc = _doubling_curve("A", 0.78, 1.3, strict_entry=False)
+    _pd, curve_i, c15_i = _doubling_curve("I1", 2e-4, 4e-3)
+    _pd, curve_g, c15_g = _doubling_curve("gamma", 0.45, 0.8)
+    fig, (ax, ax2, ax3) = plt.subplots(1, 3, figsize=(9.6, 3.4))
+    for cv, lab, st in ((curve_tc, "thesis contact reading", ":"), (curve, "unilateral contact", "-")):
+        ax.plot([q.value for q in cv.points], [q.z[-1] for q in cv.points], st, color="tab:red", lw=1.5, label=lab)
+    ax.axhline(15.0, color="0.4", lw=0.8, ls="--")
+    ax.plot([0.8], [pd.value], "o", color="k", mfc="none", label=f"A = 0.8: omega = {pd.value:.3f}")
     ax.set_xlabel("A [rad]")
-    ax.set_ylabel("omega [rad/s]")
-    ax.set_title("DSAC, I1 = 1e-3: the doubling curve in (A, omega)")
+    ax.set_ylabel("omega at the doubling [rad/s]")
     ax.legend(fontsize=7)
-    path = out / "dsac_doubling_curve_A_omega.png"
+    ax2.semilogx([q.value for q in curve_i.points], [q.z[-1] for q in curve_i.points], "-", color="tab:red")
+    ax2.axhline(15.0, color="0.4", lw=0.8, ls="--")
+    ax2.set_xlabel("I1 [kg m^2] (A = 0.8)")
+    ax3.plot([q.value for q in curve_g.points], [q.z[-1] for q in curve_g.points], "-", color="tab:red")
+    ax3.axhline(15.0, color="0.4", lw=0.8, ls="--")
+    ax3.set_xlabel("gamma = b2/b1 (A = 0.8, I1 = 1e-3)")
+    fig.suptitle("DSAC: the period-doubling curves (I1 = 1e-3 on the left)", fontsize=9)
+    path = out / "dsac_doubling_curves.png"
     fig.savefig(path)
     plt.close(fig)
-    end = curve.points[-1] if A[-1] >= A[0] else curve.points[0]
-    here = (f"Two-parameter continuation of the doubling from (A, omega) = (0.8, {pd.value:.4f}): as A grows the "
-            f"doubling moves to lower omega; the curve ends at A = {end.value:.4f}, omega = {end.z[-1]:.4f} "
-            f"({curve.end.split(';')[0] if A[-1] < A[0] else curve.end.split(';')[-1].strip()}). ")
+    A_end = max(curve.points, key=lambda q: q.value)
+    w_i = [q.z[-1] for q in curve_i.points]
+    here = (f"Two-parameter continuation of the doubling from (A, omega) = (0.8, {pd.value:.4f}). As A grows the "
+            f"doubling moves to lower omega; with a unilateral contact the curve ends at A = {A_end.value:.4f}, omega = "
+            f"{A_end.z[-1]:.4f}, in a border collision (beyond it the stance would have to begin with the wall "
+            "pulling). ")
     if c15 is not None:
-        here += f"The doubling is at omega = 15 for A = {c15[0]:.6f}."
-    else:
-        here += ("It does not reach omega = 15 with a unilateral contact: just beyond the end the orbit's stance "
-                 "would have to begin with the wall pulling.")
-    return {"id": "dsac-amplitude", "title": "DSAC: which amplitude doubles by omega = 15? (item 8)",
+        here += f"The doubling is at omega = 15 for A = {c15[0]:.6f}. "
+    if c15_tc is not None:
+        here += (f"With the thesis's contact reading (the stance holds while the normal force pulls) the curve goes on and "
+                 f"the doubling is at omega = 15 for **A = {c15_tc[0]:.4f}**. ")
+    here += (f"In I1 (A = 0.8) the doubling stays between omega = {min(w_i):.2f} and {max(w_i):.2f} for I1 in "
+             f"[{curve_i.points[0].value:.2g}, {curve_i.points[-1].value:.2g}]"
+             + ("" if c15_i is None else f"; it is at 15 for I1 = {c15_i[0]:.4g}") +
+             "; a smaller inertia moves it to higher omega, the opposite of the thesis's trend. ")
+    w_g = [q.z[-1] for q in curve_g.points]
+    kg = int(np.argmin(w_g))
+    here += (f"In gamma (A = 0.8, I1 = 1e-3) the doubling comes down to omega = {w_g[kg]:.3f} at gamma = "
+             f"{curve_g.points[kg].value:.3f}" + ("" if c15_g is None else f" and is at 15 for gamma = {c15_g[0]:.4f}")
+             + ".")
+    verdict = ("no Table 3.1/3.2 value gives a doubling at 15; it needs A = "
+               f"{c15_tc[0]:.3f} (thesis contact reading)" if c15_tc is not None else
+               "not reached in the computed range") + "; the leg inertia cannot move it there" + \
+        ("" if c15_g is None else f"; gamma = {c15_g[0]:.3f} does")
+    return {"id": "dsac-amplitude", "title": "DSAC: which parameter change doubles by omega = 15? (item 8)",
             "figure": path.name,
-            "thesis": "The doubling by omega = 15 at A = 0.8 (Table 3.1).",
-            "here": here,
-            "verdict": "the thesis's doubling location needs a larger amplitude than Table 3.1's "
-                       f"(A about {end.value:.2f} or more) under this model",
-            "data": {"curve_end": [end.value, end.z[-1]], "crossing_15": c15}}
+            "thesis": "The period-1 gait doubles by omega = 15 at A = 0.8 (Table 3.1), and smaller leg inertias double "
+                      "earlier (Fig 3.8b-c).",
+            "here": here, "verdict": verdict,
+            "data": {"crossing_15": c15, "crossing_15_thesis_contact": c15_tc}}
 
 
 def dsac_sweep(out, fast, log):
@@ -334,6 +359,12 @@ def parkourbot_energy(out, fast, log):
     v = np.array([q["value"] for q in pts])
     mu = np.array([q["max_abs_multiplier"] for q in pts])
     climb = np.array([q.get("climb_per_leap") or np.nan for q in pts])
+    # the leg-angle sweep at zeta0_hat = 0.93 (Fig 5.7's companion)
+    _pb, _br, bifs_psi, d_psi = _continue(m, "touchdown", p, "psi0", 20 * DEG, 45 * DEG, [PK_GUESS], switch=False)
+    pp = d_psi["branches"][0]["points"]
+    psi_v = np.array([q["value"] for q in pp]) / DEG
+    psi_mu = np.array([q["max_abs_multiplier"] for q in pp])
+    psi_climb = np.array([q.get("climb_per_leap") or np.nan for q in pp])
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(5.6, 4.8), sharex=True)
     a1.plot(v, mu, "-", color="C0")
     a1.axhline(1.0, color="0.5", lw=0.8)
@@ -355,10 +386,28 @@ def parkourbot_energy(out, fast, log):
     path = out / "parkourbot_energy.png"
     fig.savefig(path)
     plt.close(fig)
+    fig2, (b1, b2) = plt.subplots(2, 1, figsize=(5.6, 4.8), sharex=True)
+    b1.plot(psi_v, psi_mu, "-", color="C0")
+    b1.axhline(1.0, color="0.5", lw=0.8)
+    b1.set_ylabel("max |multiplier|")
+    b2.plot(psi_v, psi_climb * 100, "-", color="C2")
+    b2.axhline(0.0, color="0.5", lw=0.8)
+    b2.set_ylabel("climb per leap [cm]")
+    b2.set_xlabel("psi0 [deg] (zeta0_hat = 0.93)")
+    b1.set_title("ParkourBot: period-1 gaits against the leg angle at touch-down")
+    path2 = out / "parkourbot_leg_angle.png"
+    fig2.savefig(path2)
+    plt.close(fig2)
+    here_psi = (f" Leg angle psi0 over [{psi_v.min():.1f}, {psi_v.max():.1f}] deg at zeta0_hat = 0.93: max |multiplier| "
+                f"{psi_mu.min():.3f} to {psi_mu.max():.3f}, climb per leap {np.nanmin(psi_climb) * 100:.2f} to "
+                f"{np.nanmax(psi_climb) * 100:.2f} cm; bifurcations: {_fmt_bifs(bifs_psi, 'psi0 [rad]')} "
+                f"(figure gallery/{path2.name}).")
     here = (f"Drag reading (c_zeta_hat = c_t_hat = 0.4770). Continuation in zeta0_hat over [0.85, 0.99]: max |multiplier| rises from {mu.min():.3f} to "
             f"{mu.max():.3f} with zeta0_hat (less energy, less stable); bifurcations: {_fmt_bifs(bifs, 'zeta0_hat')}"
-            + (f"; climbing stops (jumping in place) at zeta0_hat = {zero:.4f}" if zero is not None else "") + ".")
-    return {"id": "parkourbot-energy", "title": "ParkourBot: energy input sweep (Fig 5.7)", "figure": path.name,
+            + (f"; climbing stops (jumping in place) at zeta0_hat = {zero:.4f}" if zero is not None else "") + "."
+            + here_psi)
+    return {"id": "parkourbot-energy", "title": "ParkourBot: energy input and leg angle sweeps (Fig 5.7)",
+            "figure": path.name,
             "thesis": "Higher energy input (more leg retraction, smaller zeta0_hat) gives smaller multipliers; a "
                       "critical zeta0_hat separates climbing up from climbing down.",
             "here": here,

@@ -45,7 +45,7 @@ def test_reproduce_unknown_entry():
 
 
 def test_reproduce_entries_with_figures(tmp_path, full):
-    only = [] if full else ["--only", "parkourbot_energy,parkourbot_height_control"]
+    only = [] if full else ["--only", "parkourbot_height_control"]
     r = _climb("reproduce", "--fast", "--out", str(tmp_path), "--json", *only)
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
