@@ -115,6 +115,8 @@ def dsac_amplitude(out, fast, log):
     ax.legend(fontsize=7)
     ax2.semilogx([q.value for q in curve_i.points], [q.z[-1] for q in curve_i.points], "-", color="tab:red")
     ax2.axhline(15.0, color="0.4", lw=0.8, ls="--")
+    from matplotlib.ticker import NullFormatter
+    ax2.xaxis.set_minor_formatter(NullFormatter())
     ax2.set_xlabel("I1 [kg m^2] (A = 0.8)")
     ax3.plot([q.value for q in curve_g.points], [q.z[-1] for q in curve_g.points], "-", color="tab:red")
     ax3.axhline(15.0, color="0.4", lw=0.8, ls="--")
