@@ -6,7 +6,8 @@ and phase durations, planner.poincare.Shooting) and lambda the continued paramet
 A step is Keller's: predictor y + ds t along the unit tangent t (the null vector of
 [dr/dz | dr/dlambda]), corrector Newton on r(z, lambda) = 0, t . (y - y_pred) = 0. dr/dz is
 the exact shooting Jacobian (CasADi AD through the Runge-Kutta flows and saltation); dr/dlambda
-is a central difference of the same residual (error ~1e-10, far below what the tangent needs).
+is CasADi forward AD through the same flows, guards, resets and section maps
+(ParamSensitivity; tests check it against a central difference of the residual).
 
 Test functions along the branch, from the exact monodromy's multipliers mu_i:
   period doubling  prod (1 + mu_i)            (a real multiplier through -1)
@@ -32,13 +33,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 from scipy import optimize
 
 from .hybrid import Simulator
 from .integrate import phase_flow
 from .model import ModelError
-from .poincare import NoOrbit, Section, Shooting, _sequence_of, find_fixed_point, orbit_at, poincare_map
+from .poincare import NoOrbit, Section, Shooting, _schedule, _sequence_of, find_fixed_point, orbit_at, poincare_map
 
 BIFURCATION_TYPES = ("period_doubling", "fold", "neimark_sacker", "border_collision")
 
@@ -76,7 +78,16 @@ class ShootingProblem:
         r, J = sh.residual(z)
         return r, J, sh.monodromy
 
+    exact_dlambda = True
+
     def dlambda(self, z, lam):
+        """dr/dlambda: forward AD through the same discrete flows, guards, resets and section
+        maps (ParamSensitivity); `exact_dlambda = False` gives the central difference."""
+        if self.exact_dlambda:
+            return ParamSensitivity.of(self.model).dlambda(self, z, lam)
+        return self.dlambda_fd(z, lam)
+
+    def dlambda_fd(self, z, lam):
         """dr/dlambda by a central difference of the residual."""
         h = 1e-6 * max(1.0, abs(lam))
         return (self.residual(z, lam + h)[0] - self.residual(z, lam - h)[0]) / (2 * h)
@@ -137,6 +148,111 @@ class ShootingProblem:
 
     def gap(self, a, b):
         return float(np.linalg.norm(self.section.diff(a, b)))
+
+
+class ParamSensitivity:
+    """Directional parameter derivative of the shooting residual, d r / d lambda, by CasADi's
+    forward AD (jtimes) through the Runge-Kutta chunks of planner.integrate (the same tableau,
+    chunks and step grid; the grid is held fixed, so this is the sensitivity of the ODE's
+    discretisation, not of the grid), the guards, resets and section maps. The direction
+    dp/dlambda of the parameter vector (a unit vector for a parameter; through groups_to_params
+    and the per-leap controls for a group) is a central difference of with_params, which is
+    algebraic."""
+
+    _BY_MODEL: dict = {}
+
+    @classmethod
+    def of(cls, model):
+        key = id(model.functions)
+        if key not in cls._BY_MODEL:
+            cls._BY_MODEL[key] = cls(model)
+        return cls._BY_MODEL[key]
+
+    def __init__(self, model):
+        self.model = model
+        self._fns, self._steps, self._acc = {}, {}, {}
+
+    def fn(self, name):
+        """(x, p, dp) -> (f(x, p), (df/dp) dp) of a model function."""
+        out = self._fns.get(name)
+        if out is None:
+            F = self.model.f(name)
+            x = ca.SX.sym("x", F.size1_in(0))
+            p = ca.SX.sym("p", F.size1_in(1))
+            dp = ca.SX.sym("dp", F.size1_in(1))
+            y = F(x, p)
+            out = self._fns[name] = ca.Function(f"{name}_dp", [x, p, dp], [y, ca.jtimes(y, p, dp)])
+        return out
+
+    def _step(self, phase):
+        st = self._steps.get(phase)
+        if st is None:
+            from .integrate import STEPS_PER_CHUNK, _rk_steps
+            flow = phase_flow(self.model, phase)
+            n = flow.nxa
+            xa, psi = ca.SX.sym("x", n), ca.SX.sym("psi", n)
+            p, dp = ca.SX.sym("p", len(self.model.param_names)), ca.SX.sym("dp", len(self.model.param_names))
+            D = ca.SX.sym("D")
+            xend = _rk_steps(lambda xx, pp: flow.faug(xx, pp), xa, p, D, STEPS_PER_CHUNK)[-1]
+            dx = ca.jtimes(xend, ca.vertcat(xa, p), ca.vertcat(psi, dp))
+            st = self._steps[phase] = ca.Function(f"{phase}_step_dp", [xa, psi, p, dp, D], [xend, dx])
+        return st
+
+    def flow(self, phase, xa, psi, p, dp, D):
+        """(x(D), dx(D)/dlambda) along the discrete flow, with the chunking of PhaseFlow.flow_jac."""
+        from .integrate import STEPS_PER_CHUNK
+        flow = phase_flow(self.model, phase)
+        Dc = STEPS_PER_CHUNK * flow.time_step(p)
+        n = int(np.floor(D / Dc))
+        step = self._step(phase)
+        x, s = np.asarray(xa, float), np.asarray(psi, float)
+        if n > 0:
+            acc = self._acc.get((phase, n))
+            if acc is None:
+                acc = self._acc[(phase, n)] = step.mapaccum(f"{phase}_dp_{n}", n, 2)
+            P = np.asarray(p, float).reshape(-1, 1)
+            dP = np.asarray(dp, float).reshape(-1, 1)
+            xs, ss = acc(x, s, np.repeat(P, n, axis=1), np.repeat(dP, n, axis=1), np.full((1, n), Dc))
+            x, s = np.array(xs[:, -1]).ravel(), np.array(ss[:, -1]).ravel()
+        rest = D - n * Dc
+        if rest > 0:
+            xe, se = step(x, s, p, dp, rest)
+            x, s = np.array(xe).ravel(), np.array(se).ravel()
+        return x, s
+
+    def dlambda(self, pb, z, lam):
+        m, sec = self.model, pb.section
+        h = 1e-6 * max(1.0, abs(lam))
+        sc, sp_, sm = (_schedule(m, pb.params(v), pb.controls) for v in (lam, lam + h, lam - h))
+
+        def at(i):
+            return sc(i), (sp_(i) - sm(i)) / (2 * h)
+        ns = pb.ns
+        z = np.asarray(z, float)
+        s, T = z[:ns], z[ns:]
+        p0, dp0 = at(-1) if pb.controls else at(0)
+        x, psi = (np.array(v).ravel() for v in self.fn(f"section_{sec.name}_to_state")(s, p0, dp0))
+        dr = np.zeros(len(z))
+        for j, (phase, guard, leap) in enumerate(pb.sequence):
+            p, dp = at(leap)
+            flow = phase_flow(m, phase)
+            nx = flow.nx
+            xa = np.r_[x, 0.0] if flow.has_work else x
+            pa = np.r_[psi, 0.0] if flow.has_work else psi
+            xe, se = self.flow(phase, xa, pa, p, dp, max(float(T[j]), 0.0))
+            xm, sm_ = xe[:nx], se[:nx]
+            _g, dgp = self.fn(f"guard_{guard}")(xm, p, dp)
+            dgx = np.array(m.f(f"guard_{guard}_jac")(xm, p)).ravel()
+            dr[ns + j] = float(dgx @ sm_ + float(dgp))
+            xr, drp = self.fn(f"reset_{guard}")(xm, p, dp)
+            DR = np.array(m.f(f"reset_{guard}_jac")(xm, p))
+            psi = DR @ sm_ + np.array(drp).ravel()
+            x = np.array(xr).ravel()
+        p_end, dp_end = at(pb.sequence[-1][2])
+        _s, dsp = self.fn(f"section_{sec.name}_from_state")(x, p_end, dp_end)
+        Jf = np.array(sec.from_jac(x, p_end))
+        dr[:ns] = Jf @ psi + np.array(dsp).ravel()
+        return dr
 
 
 class MapProblem:
@@ -267,8 +383,7 @@ class Continuation:
         """Point on the branch in the hyperplane t0 . (y - y0 - ds t0) = 0, or None.
 
         Newton with the exact dr/dz at every iterate; dr/dlambda is taken once, at the
-        predictor (a chord in that one column: it costs two residuals, and the convergence
-        stays fast because the column changes little over a step)."""
+        predictor (a chord in that one column, which changes little over a step)."""
         pb = self.pb
         y = y0 + ds * t0
         yp = y.copy()

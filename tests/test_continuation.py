@@ -225,3 +225,17 @@ def test_cli_continue_bad_input_is_one_line(argv, needle):
     assert r.returncode != 0
     assert needle in r.stderr
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("name,section,settings,param,guess", [
+    ("dsac", "release", {"I1": 1e-3, "omega": 10}, "omega", DSAC_GUESS),       # the motor (flow and clock)
+    ("dsac", "release", {"I1": 1e-3, "omega": 10}, "gamma", DSAC_GUESS),       # a group (groups_to_params)
+    ("parkourbot", "touchdown", {}, "zeta0_hat", [-0.4555, -0.1347]),            # guard and reset only
+])
+def test_parameter_column_by_ad_matches_central_difference(name, section, settings, param, guess):
+    from climb.planner.continuation import model_problem
+    m = model(name)
+    pb, z0, lam0 = model_problem(m, section, m.with_params(settings), param, guesses=[guess])
+    exact = pb.dlambda(z0, lam0)
+    fd = pb.dlambda_fd(z0, lam0)
+    assert np.max(np.abs(exact - fd)) < 1e-7 * np.max(np.abs(fd))
