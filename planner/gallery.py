@@ -61,9 +61,21 @@ def dsac_omega(out, fast, log):
             "thesis": "A period doubling by omega = 15 rad/s, then a secondary Hopf (Neimark-Sacker) bifurcation of "
                       "the period-2 orbit giving quasi-periodic motion near omega = 22 and a period-10 orbit near 25.",
             "here": here,
-            "verdict": "not reproduced: one (subcritical) doubling at omega = 26, no Neimark-Sacker point, a "
-                       "bistable window instead of a cascade" if pd and pd[0].value > 16 else "reproduced",
+            "verdict": _omega_verdict(pd, bifs, folds, borders),
             "data": {"doubling": pd[0].value if pd else None, "d": d}}
+
+
+def _omega_verdict(pd, bifs, folds, borders):
+    if pd and pd[0].value <= 15.5:
+        return "reproduced: the period-1 gait doubles by omega = 15"
+    if not pd:
+        return "not reproduced: no period doubling of the period-1 gait in [8, 30]"
+    ns = [b for b in bifs if b.type == "neimark_sacker"]
+    out = (f"not reproduced: one ({pd[0].criticality or 'unknown criticality'}) doubling at omega = "
+           f"{pd[0].value:.2f}, " + ("a Neimark-Sacker point" if ns else "no Neimark-Sacker point"))
+    if folds and borders:
+        out += ", a bistable window (period 1 and period 2) instead of a cascade"
+    return out
 
 
 def dsac_inertia(out, fast, log):
