@@ -60,3 +60,29 @@ def test_dsac_doubling_curve_in_omega_and_amplitude_matches_one_parameter_locati
     _b2, bifs2 = continue_branch(pb2, z2, l2, q.z[-1] - 0.3, q.z[-1] + 0.3, switch=False)
     (pd2,) = [b for b in bifs2 if b.type == "period_doubling"]
     assert abs(pd2.value - q.z[-1]) < 1e-6
+
+
+def test_cli_two_parameter_continuation_json():
+    import json
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+    r = subprocess.run([sys.executable, "-m", "climb.cli", "continue", "dsac", "--param", "omega", "--range", "25.8:26.2",
+                        "--set", "I1=1e-3", "--set", "omega=25.8", "--param2", "A", "--range2", "0.8:0.806",
+                        "--at", "26.05", "--json"], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    (c,) = d["curves"]
+    assert c["type"] == "period_doubling" and c["parameters"] == ["omega", "A"]
+    pts = sorted(c["points"], key=lambda q: q["A"])
+    assert pts[0]["A"] <= 0.8 + 1e-9 and pts[-1]["A"] >= 0.806 - 1e-3
+    # the crossing at omega = 26.05 lies between the curve's points that bracket it
+    (x,) = c["crossings"]
+    lo = max((q for q in pts if q["omega"] <= 26.05), key=lambda q: q["omega"])
+    hi = min((q for q in pts if q["omega"] >= 26.05), key=lambda q: q["omega"])
+    assert min(lo["A"], hi["A"]) - 1e-12 <= x["A"] <= max(lo["A"], hi["A"]) + 1e-12
+    # every curve point is a doubling: a multiplier at -1
+    for q in pts:
+        mu = [complex(a, b) for a, b in q["multipliers"]]
+        assert min(abs(m + 1) for m in mu) < 1e-6
