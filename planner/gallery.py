@@ -110,6 +110,29 @@ def _doubling_curve(mu_name, lo, hi, strict_entry=True):
     return pd, curve, crossing(curve, cont, 15.0)
 
 
+def dsac_gamma(out, fast, log):
+    """Fig 3.10a / 3.11a: the gamma continuation at I1 = 1e-3, omega = 15."""
+    from .analysis_plots import plot_branches
+    m = load_model("dsac")
+    p = m.with_params({"I1": 1e-3, "omega": 15})
+    pb, branches, bifs, d = _continue(m, "release", p, "gamma", 0.5, 1.3, [[0.45, -3.6, 3.5]])
+    fig = plot_branches(d, out / "dsac_gamma_I1_1e-3.png", title="DSAC, I1 = 1e-3, omega = 15: branches in gamma")
+    main = d["branches"][0]["points"]
+    stable = all(q["stable"] for q in main)
+    mu = [q["max_abs_multiplier"] for q in main]
+    pd = [b for b in bifs if b.type == "period_doubling"]
+    return {"id": "dsac-gamma", "title": "DSAC: bifurcations in gamma at I1 = 1e-3 (Fig 3.10a, 3.11a)",
+            "figure": fig.name,
+            "thesis": "Varying gamma at I1 = 1e-3 the period-1 multiplier leaves the unit circle at -1 (a period-2 "
+                      "orbit appears) and re-enters it: period 1, period 2, period 1 again.",
+            "here": f"The period-1 branch over gamma in [{main[0]['value']:.3f}, {main[-1]['value']:.3f}] at omega = 15: "
+                    f"max |multiplier| between {min(mu):.3f} and {max(mu):.3f}, "
+                    f"{'stable throughout' if stable else 'not stable throughout'}; bifurcations: "
+                    f"{_fmt_bifs(bifs, 'gamma')}.",
+            "verdict": ("reproduced: a doubling in gamma" if pd else "not reproduced: no doubling in gamma at omega = 15"),
+            "data": {}}
+
+
 def dsac_amplitude(out, fast, log):
     """Item 8: doubling curves in (A, omega) and (I1, omega): which change puts the doubling at omega = 15."""
     import matplotlib.pyplot as plt
@@ -493,7 +516,7 @@ def dsac_prototype(out, fast, log):
             "data": {}}
 
 
-ENTRIES = ("dsac_omega", "dsac_inertia", "dsac_amplitude", "dsac_sweep", "dsac_spectra", "dsac_limping",
+ENTRIES = ("dsac_omega", "dsac_inertia", "dsac_gamma", "dsac_amplitude", "dsac_sweep", "dsac_spectra", "dsac_limping",
            "dsac_prototype", "parkourbot_fig56", "parkourbot_energy", "parkourbot_height_control",
            "dtar_readings")
 
