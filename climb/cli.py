@@ -468,6 +468,181 @@ def cmd_bench(args):
         print(f"fixed point with exact multipliers (warm): {res['fixed_point_ms']:.1f} ms")
 
 
+# -- nonlinear analysis (issue 10): continue, sweep, reproduce ------------------------------
+def _range(text, what, step=False):
+    parts = text.split(":")
+    try:
+        vals = [float(v) for v in parts]
+    except ValueError:
+        raise CliError(f"{what} expects A:B{':STEP' if step else ''} with numbers, got '{text}'") from None
+    if len(vals) != (3 if step else 2) and not (step and len(vals) == 2):
+        raise CliError(f"{what} expects A:B{':STEP' if step else ''}, got '{text}'")
+    import math
+    if not all(math.isfinite(v) for v in vals) or vals[0] == vals[1]:
+        raise CliError(f"{what}: the ends must be finite and different, got '{text}'")
+    if step and len(vals) == 3 and not vals[2] > 0:
+        raise CliError(f"{what}: STEP must be positive, got '{text}'")
+    return vals
+
+
+def _param_value(m, p, name):
+    from climb.planner.model import ModelError
+    if name in m.param_names:
+        return float(p[m.param_index(name)])
+    if name in m.group_names:
+        return float(m.groups(p)[m.group_names.index(name)])
+    valid = m.param_names + [g for g in m.group_names if g not in m.param_names]
+    raise ModelError(f"unknown parameter '{name}' for model {m.name} (valid: {', '.join(valid)})")
+
+
+def cmd_continue(args):
+    from climb.planner.continuation import branches_to_dict, continue_branch, model_problem
+    from climb.planner.poincare import NoOrbit
+    from climb.planner.progress import Progress
+    m, p, controls = _model_and_params(args)
+    section = _default_section(m, args.section)
+    lo, hi = sorted(_range(args.range, "--range"))
+    v0 = _param_value(m, p, args.param)
+    if not lo <= v0 <= hi:
+        v0 = lo if abs(v0 - lo) <= abs(v0 - hi) else hi
+        p = m.with_params({args.param: v0}, base=p)
+        print(f"starting at {args.param} = {v0:g} (the range's nearer end)", file=sys.stderr)
+    if controls and args.period % 2:
+        raise CliError("alternating _L/_R controls need an even --period")
+    if args.param2 and not args.range2:
+        raise CliError("--param2 needs --range2 C:D")
+    if args.range2 and not args.param2:
+        raise CliError("--range2 needs --param2 NAME")
+    if args.param2:
+        _param_value(m, p, args.param2)
+        lo2, hi2 = sorted(_range(args.range2, "--range2"))
+    from climb.planner.model import parse_value
+    at_values = [parse_value('--at', v) for v in (args.at or [])]
+    try:
+        pb, z0, lam0 = model_problem(m, section, p, args.param, period=args.period, guesses=_guesses(args),
+                                     controls=controls, strict_entry=not args.thesis_contact)
+        with Progress(0, f"continuing in {args.param}") as bar:
+            branches, bifs = continue_branch(pb, z0, lam0, lo, hi, switch=not (args.no_switch or args.param2),
+                                             progress=bar)
+        d = branches_to_dict(m.name, args.param, branches, bifs, state_names=pb.section.state_names)
+        if args.param2:
+            from climb.planner.bifurcation import continue_curve, crossing, curve_to_dict
+            located = [b for b in bifs if b.type in ("period_doubling", "fold") and b.period == args.period]
+            if not located:
+                raise CliError(f"no period doubling or fold of the period-{args.period} branch in "
+                               f"{args.param} [{lo:g}, {hi:g}] to continue in {args.param2}", code=3)
+            d["curves"] = []
+            for b in located:
+                with Progress(0, f"continuing the {b.type.replace('_', ' ')} in {args.param2}") as bar:
+                    curve, cont = continue_curve(pb, b, args.param2, lo2, hi2, progress=bar)
+                cross = []
+                for v in at_values:
+                    c = crossing(curve, cont, v)
+                    cross.append({args.param: v, args.param2: None if c is None else c[0]})
+                d["curves"].append(curve_to_dict(curve, cross))
+    except NoOrbit as exc:
+        raise CliError(str(exc), code=3, payload={"error": str(exc)} if args.json else None) from None
+    if args.plot:
+        from climb.planner.analysis_plots import plot_branches
+        plot_branches(d, args.plot)
+        print(f"figure: {args.plot}", file=sys.stderr)
+    if args.json:
+        _emit_json(d)
+        return
+    print(f"{m.desc['title']}: period-{args.period} orbits on section {section}, {args.param} in [{lo:g}, {hi:g}]")
+    for b in d["branches"]:
+        pts = b["points"]
+        st = [q for q in pts if q["stable"]]
+        span = f"{pts[0]['value']:.6g} .. {pts[-1]['value']:.6g}" if pts else "-"
+        print(f"  period-{b['period']} branch: {len(pts)} points, {args.param} {span}, "
+              f"{len(st)} stable; ends: {b['end']}")
+    for bf in d["bifurcations"]:
+        crit = f" ({bf['criticality']})" if bf["criticality"] else ""
+        print(f"  {bf['type'].replace('_', ' ')}{crit} of the period-{bf['period']} branch at "
+              f"{args.param} = {bf['value']:.8g}: {bf['detail']}")
+    for c in d.get("curves", []):
+        lam, mu = c["parameters"]
+        pts = c["points"]
+        print(f"  {c['type'].replace('_', ' ')} curve in ({lam}, {mu}): {len(pts)} points, {mu} "
+              f"{pts[0][mu]:.6g} .. {pts[-1][mu]:.6g}; ends: {c['end']}")
+        for q in pts[::max(1, len(pts) // 12)]:
+            print(f"    {mu} = {q[mu]:.6g}  {lam} = {q[lam]:.6g}")
+        for x in c["crossings"]:
+            where = "not on the computed curve" if x[mu] is None else f"{mu} = {x[mu]:.8g}"
+            print(f"    {lam} = {x[lam]:g}: {where}")
+
+def cmd_sweep(args):
+    import numpy as np
+
+    from climb.planner.progress import Progress
+    from climb.planner.sweep import initial_conditions, orbit_diagram, sweep_to_dict
+    m, p, controls = _model_and_params(args)
+    if controls:
+        raise CliError("sweep does not take per-leg _L/_R controls yet")
+    section = _default_section(m, args.section)
+    _param_value(m, p, args.param)
+    a, b, step = _range(args.range, "--range", step=True) if len(args.range.split(":")) == 3 else \
+        (None, None, None)
+    if step is None:
+        raise CliError(f"--range expects A:B:STEP, got '{args.range}'")
+    if args.discard >= args.leaps:
+        raise CliError(f"--discard ({args.discard}) must be less than --leaps ({args.leaps})")
+    lo, hi = min(a, b), max(a, b)
+    values = np.arange(lo, hi + step * 1e-9, step)
+    if len(values) > 100000:
+        raise CliError(f"--range gives {len(values)} values; use a larger STEP")
+    from climb.planner.poincare import Section
+    sec = Section(m, section)
+    guesses = _guesses(args) or []
+    for g in guesses:
+        if len(g) != len(sec.state_names):
+            raise CliError(f"a guess needs {len(sec.state_names)} values ({', '.join(sec.state_names)}), got {len(g)}")
+    n_box = max(args.ics - len(guesses), 0)
+    ics = np.array(guesses, dtype=float).reshape(-1, len(sec.state_names))
+    if n_box:
+        ics = np.vstack([ics, initial_conditions(m, sec, p, n_box)])
+    with Progress(args.leaps, f"sweeping {args.param}") as bar:
+        pts, engine = orbit_diagram(m, sec, p, args.param, values, ics=ics, leaps=args.leaps, discard=args.discard,
+                                    lyapunov_leaps=args.lyapunov_leaps, strict_entry=not args.thesis_contact,
+                                    progress=bar)
+    d = sweep_to_dict(m.name, args.param, pts, engine=engine, state_names=sec.state_names)
+    if args.plot:
+        from climb.planner.analysis_plots import plot_sweep
+        plot_sweep(d, args.plot)
+        print(f"figure: {args.plot}", file=sys.stderr)
+    if args.json:
+        _emit_json(d)
+        return
+    print(f"{m.desc['title']}: orbit diagram in {args.param}, {len(ics)} initial conditions, "
+          f"{args.leaps} leaps ({args.discard} discarded), engine {engine}")
+    for q in d["points"]:
+        parts = []
+        for at in q["attractors"]:
+            per = "no period" if at["period"] is None else f"period {at['period']}"
+            climb = "" if at["climb_per_leap"] is None else f", climb {at['climb_per_leap'] * 1e3:.3f} mm/leap"
+            lyap = "" if at["lyapunov"] is None else f", Lyapunov {at['lyapunov']:.4f}"
+            parts.append(f"{per} x{at['count']}{climb}{lyap}")
+        lost = ", ".join(f"{k} x{v}" for k, v in q["lost"].items())
+        print(f"  {args.param} = {q['value']:.6g}: " + ("; ".join(parts) or "no attractor")
+              + (f" (lost: {lost})" if lost else ""))
+
+def cmd_reproduce(args):
+    from climb.planner.gallery import ENTRIES, build_gallery
+    only = None
+    if args.only:
+        only = [x.strip() for x in args.only.split(",")]
+        bad = [x for x in only if x not in ENTRIES]
+        if bad:
+            raise CliError(f"unknown gallery entry '{bad[0]}' (valid: {', '.join(ENTRIES)})")
+    entries = build_gallery(args.out, fast=args.fast, log=lambda msg: print(msg, file=sys.stderr), only=only)
+    if args.json:
+        _emit_json({"out": args.out, "entries": [{k: e[k] for k in ("id", "title", "figure", "verdict", "seconds")}
+                                                 for e in entries]})
+        return
+    print(f"gallery: {args.out}/gallery.md ({len(entries)} entries)")
+# -- end of nonlinear analysis commands ------------------------------------------------------
+
+
 def _positive_int(text):
     try:
         v = int(text)
@@ -586,6 +761,41 @@ def build_parser():
     s.add_argument("--repeats", type=_positive_int, default=20)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_bench)
+    # -- nonlinear analysis (issue 10) --
+    s = sub.add_parser("continue", help="pseudo-arclength continuation of periodic orbits, bifurcations, "
+                                        "branch switching at period doublings")
+    _orbit_arguments(s)
+    s.add_argument("--param", required=True, help="parameter or nondimensional group to continue")
+    s.add_argument("--range", required=True, metavar="A:B")
+    s.add_argument("--period", type=_positive_int, default=1)
+    s.add_argument("--no-switch", action="store_true", help="do not follow the period-2k branches")
+    s.add_argument("--param2", help="continue the located doublings and folds in this second parameter")
+    s.add_argument("--range2", metavar="C:D")
+    s.add_argument("--at", action="append", metavar="VALUE",
+                   help="with --param2: where the curve crosses --param = VALUE (repeatable)")
+    s.add_argument("--plot", metavar="FILE.png")
+    s.set_defaults(func=cmd_continue)
+
+    s = sub.add_parser("sweep", help="orbit diagram by forward iteration: attractors, periods, climb, "
+                                     "Lyapunov exponents")
+    _orbit_arguments(s)
+    s.add_argument("--param", required=True, help="parameter or nondimensional group to sweep")
+    s.add_argument("--range", required=True, metavar="A:B:STEP")
+    s.add_argument("--ics", type=_positive_int, default=20, help="initial conditions per value "
+                   "(the --guess points first, the rest a Sobol sample of the section's search box)")
+    s.add_argument("--leaps", type=_positive_int, default=300)
+    s.add_argument("--discard", type=int, default=200, help="transient leaps not recorded")
+    s.add_argument("--lyapunov-leaps", type=int, default=100, help="leaps for each attractor's exponent (0: none)")
+    s.add_argument("--plot", metavar="FILE.png")
+    s.set_defaults(func=cmd_sweep)
+
+    s = sub.add_parser("reproduce", help="recompute the thesis's bifurcation figures into a gallery (gallery.md + PNGs)")
+    s.add_argument("--fast", action="store_true", help="smaller sweeps: minutes on 2 cores")
+    s.add_argument("--out", default="docs", metavar="DIR", help="writes DIR/gallery.md and DIR/gallery/*.png")
+    s.add_argument("--only", metavar="ENTRY,...", help="a partial gallery of these entries only (use with --out)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_reproduce)
+    # -- end of nonlinear analysis --
     return ap
 
 

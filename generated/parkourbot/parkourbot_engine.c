@@ -107,7 +107,8 @@ const char* const parkourbot_param_names[PARKOURBOT_NP] = {
     "c_zeta",
     "c_psi",
     "psi0",
-    "zeta0_hat"
+    "zeta0_hat",
+    "c_t"
 };
 const casadi_real parkourbot_param_defaults[PARKOURBOT_NP] = {
     1.54,
@@ -118,7 +119,8 @@ const casadi_real parkourbot_param_defaults[PARKOURBOT_NP] = {
     1.0,
     1.0,
     0.5235987755982988,
-    0.93
+    0.93,
+    0.0
 };
 const char* const parkourbot_phase_names[PARKOURBOT_N_PHASES] = {
     "flight",

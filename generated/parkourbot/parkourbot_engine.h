@@ -22,7 +22,7 @@ extern "C" {
 #endif
 
 #define PARKOURBOT_ENGINE_VERSION 1
-#define PARKOURBOT_NP 9
+#define PARKOURBOT_NP 10
 #define PARKOURBOT_NX_MAX 6
 #define PARKOURBOT_NXA_MAX 6
 #define PARKOURBOT_NG_MAX 2
@@ -34,7 +34,7 @@ extern "C" {
 #define PARKOURBOT_SZ_ARG 2
 #define PARKOURBOT_SZ_RES 2
 #define PARKOURBOT_SZ_IW 1
-#define PARKOURBOT_SZ_W 17
+#define PARKOURBOT_SZ_W 20
 /* events kept in the workspace's log per call (later ones are counted, not kept) */
 #ifndef PARKOURBOT_EVENT_LOG
 #define PARKOURBOT_EVENT_LOG 64
@@ -50,6 +50,7 @@ extern "C" {
 #define PARKOURBOT_P_c_psi 6
 #define PARKOURBOT_P_psi0 7
 #define PARKOURBOT_P_zeta0_hat 8
+#define PARKOURBOT_P_c_t 9
 
 enum parkourbot_phase {
     PARKOURBOT_PHASE_FLIGHT = 0,  /* state: x, y, x_dot, y_dot */

@@ -82,7 +82,7 @@ extern "C" {
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 static const casadi_int casadi_s0[3] = {4, 1, 1};
-static const casadi_int casadi_s1[3] = {9, 1, 1};
+static const casadi_int casadi_s1[3] = {10, 1, 1};
 static const casadi_int casadi_s2[3] = {4, 4, 1};
 static const casadi_int casadi_s3[3] = {2, 1, 1};
 static const casadi_int casadi_s4[3] = {6, 1, 1};
@@ -94,7 +94,7 @@ static const casadi_int casadi_s9[3] = {6, 4, 1};
 static const casadi_int casadi_s10[3] = {6, 2, 1};
 static const casadi_int casadi_s11[3] = {2, 6, 1};
 
-/* parkourbot_e_flight_f:(x[4],p[9])->(xdot[4]) */
+/* parkourbot_e_flight_f:(x[4],p[10])->(xdot[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -199,7 +199,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_f_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_e_flight_jac:(x[4],p[9])->(df_dx[4x4]) */
+/* parkourbot_e_flight_jac:(x[4],p[10])->(df_dx[4x4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -314,7 +314,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_flight_guards:(x[4],p[9])->(g[2]) */
+/* parkourbot_e_flight_guards:(x[4],p[10])->(g[2]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -426,7 +426,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_flight_fg:(x[4],p[9])->(xdot[4],g[2]) */
+/* parkourbot_e_flight_fg:(x[4],p[10])->(xdot[4],g[2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -549,7 +549,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_flight_times:(p[9])->(ts_tmax[2]) */
+/* parkourbot_e_flight_times:(p[10])->(ts_tmax[2]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -651,12 +651,12 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_f:(x[6],p[9])->(xdot[6]) */
+/* parkourbot_e_stance_f:(x[6],p[10])->(xdot[6]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=arg[0]? arg[0][2] : 0;
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[0]? arg[0][3] : 0;
@@ -686,6 +686,11 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][2]=a2;
   a2=arg[1]? arg[1][6] : 0;
   a2=(a2*a1);
+  a7=arg[1]? arg[1][9] : 0;
+  a7=(a7*a1);
+  a8=casadi_sq(a4);
+  a7=(a7*a8);
+  a2=(a2+a7);
   a3=(a3*a4);
   a6=cos(a6);
   a3=(a3*a6);
@@ -696,8 +701,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a3=(a3*a4);
   a3=(a3*a0);
   a2=(a2+a3);
-  a4=casadi_sq(a4);
-  a5=(a5*a4);
+  a5=(a5*a8);
   a2=(a2/a5);
   a2=(-a2);
   if (res[0]!=0) res[0][3]=a2;
@@ -794,13 +798,13 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_e_stance_jac:(x[6],p[9])->(df_dx[6x6]) */
+/* parkourbot_e_stance_jac:(x[6],p[10])->(df_dx[6x6]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15;
+  casadi_real a12, a13, a14, a15, a16, a17, a18;
   a00=0.;
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
@@ -813,76 +817,84 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01/a02);
   a01=(-a01);
   if (res[0]!=0) res[0][2]=a01;
-  a01=arg[0]? arg[0][1] : 0;
-  a04=cos(a01);
-  a05=arg[1]? arg[1][4] : 0;
-  a05=(a05*a02);
-  a06=(a04*a05);
-  a07=arg[0]? arg[0][2] : 0;
-  a08=2.;
-  a08=(a08*a02);
-  a09=(a08*a03);
-  a10=(a07*a09);
-  a06=(a06+a10);
-  a10=arg[0]? arg[0][0] : 0;
-  a11=casadi_sq(a10);
-  a11=(a02*a11);
-  a06=(a06/a11);
-  a12=arg[1]? arg[1][6] : 0;
+  a01=arg[1]? arg[1][9] : 0;
+  a04=(a01*a03);
+  a05=arg[0]? arg[0][0] : 0;
+  a06=(a05+a05);
+  a07=(a04*a06);
+  a08=arg[0]? arg[0][1] : 0;
+  a09=cos(a08);
+  a10=arg[1]? arg[1][4] : 0;
+  a10=(a10*a02);
+  a11=(a09*a10);
+  a07=(a07+a11);
+  a11=arg[0]? arg[0][2] : 0;
+  a12=2.;
+  a12=(a12*a02);
   a13=(a12*a03);
-  a14=(a05*a10);
-  a15=(a14*a04);
-  a13=(a13+a15);
-  a09=(a09*a10);
-  a15=(a09*a07);
-  a13=(a13+a15);
-  a13=(a13/a11);
-  a13=(a13/a11);
-  a15=(a10+a10);
-  a15=(a02*a15);
-  a13=(a13*a15);
-  a06=(a06-a13);
-  a06=(-a06);
-  if (res[0]!=0) res[0][3]=a06;
+  a14=(a11*a13);
+  a07=(a07+a14);
+  a14=casadi_sq(a05);
+  a15=(a02*a14);
+  a07=(a07/a15);
+  a16=arg[1]? arg[1][6] : 0;
+  a17=(a16*a03);
+  a04=(a04*a14);
+  a17=(a17+a04);
+  a04=(a10*a05);
+  a18=(a04*a09);
+  a17=(a17+a18);
+  a13=(a13*a05);
+  a18=(a13*a11);
+  a17=(a17+a18);
+  a17=(a17/a15);
+  a17=(a17/a15);
+  a06=(a02*a06);
+  a17=(a17*a06);
+  a07=(a07-a17);
+  a07=(-a07);
+  if (res[0]!=0) res[0][3]=a07;
   if (res[0]!=0) res[0][4]=a00;
   if (res[0]!=0) res[0][5]=a00;
   if (res[0]!=0) res[0][6]=a00;
   if (res[0]!=0) res[0][7]=a00;
-  a05=(a05*a04);
-  a05=(a05/a02);
-  a05=(-a05);
-  if (res[0]!=0) res[0][8]=a05;
-  a01=sin(a01);
-  a14=(a14*a01);
-  a14=(a14/a11);
-  if (res[0]!=0) res[0][9]=a14;
+  a10=(a10*a09);
+  a10=(a10/a02);
+  a10=(-a10);
+  if (res[0]!=0) res[0][8]=a10;
+  a08=sin(a08);
+  a04=(a04*a08);
+  a04=(a04/a15);
+  if (res[0]!=0) res[0][9]=a04;
   if (res[0]!=0) res[0][10]=a00;
   if (res[0]!=0) res[0][11]=a00;
-  a14=1.;
-  if (res[0]!=0) res[0][12]=a14;
+  a04=1.;
+  if (res[0]!=0) res[0][12]=a04;
   if (res[0]!=0) res[0][13]=a00;
-  a01=arg[1]? arg[1][5] : 0;
-  a01=(a01/a02);
-  a01=(-a01);
-  if (res[0]!=0) res[0][14]=a01;
-  a09=(a09/a11);
-  a09=(-a09);
-  if (res[0]!=0) res[0][15]=a09;
+  a08=arg[1]? arg[1][5] : 0;
+  a08=(a08/a02);
+  a08=(-a08);
+  if (res[0]!=0) res[0][14]=a08;
+  a13=(a13/a15);
+  a13=(-a13);
+  if (res[0]!=0) res[0][15]=a13;
   if (res[0]!=0) res[0][16]=a00;
   if (res[0]!=0) res[0][17]=a00;
   if (res[0]!=0) res[0][18]=a00;
-  if (res[0]!=0) res[0][19]=a14;
+  if (res[0]!=0) res[0][19]=a04;
   a03=(a03+a03);
   a03=(a02*a03);
-  a03=(a10*a03);
+  a03=(a05*a03);
   a03=(a03/a02);
   if (res[0]!=0) res[0][20]=a03;
-  a10=(a10*a08);
-  a07=(a07*a10);
-  a12=(a12+a07);
-  a12=(a12/a11);
-  a12=(-a12);
-  if (res[0]!=0) res[0][21]=a12;
+  a14=(a14*a01);
+  a16=(a16+a14);
+  a05=(a05*a12);
+  a11=(a11*a05);
+  a16=(a16+a11);
+  a16=(a16/a15);
+  a16=(-a16);
+  if (res[0]!=0) res[0][21]=a16;
   if (res[0]!=0) res[0][22]=a00;
   if (res[0]!=0) res[0][23]=a00;
   if (res[0]!=0) res[0][24]=a00;
@@ -987,7 +999,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_stance_guards:(x[6],p[9])->(g[2]) */
+/* parkourbot_e_stance_guards:(x[6],p[10])->(g[2]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1091,12 +1103,12 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_stance_fg:(x[6],p[9])->(xdot[6],g[2]) */
+/* parkourbot_e_stance_fg:(x[6],p[10])->(xdot[6],g[2]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=arg[0]? arg[0][2] : 0;
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[0]? arg[0][3] : 0;
@@ -1126,6 +1138,11 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][2]=a2;
   a2=arg[1]? arg[1][6] : 0;
   a2=(a2*a1);
+  a8=arg[1]? arg[1][9] : 0;
+  a8=(a8*a1);
+  a9=casadi_sq(a5);
+  a8=(a8*a9);
+  a2=(a2+a8);
   a3=(a3*a5);
   a7=cos(a7);
   a3=(a3*a7);
@@ -1136,8 +1153,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a3=(a3*a5);
   a3=(a3*a0);
   a2=(a2+a3);
-  a3=casadi_sq(a5);
-  a6=(a6*a3);
+  a6=(a6*a9);
   a2=(a2/a6);
   a2=(-a2);
   if (res[0]!=0) res[0][3]=a2;
@@ -1242,7 +1258,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_stance_times:(p[9])->(ts_tmax[2]) */
+/* parkourbot_e_stance_times:(p[10])->(ts_tmax[2]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1348,12 +1364,12 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_contact:(x[6],p[9])->(nt[2]) */
+/* parkourbot_e_stance_contact:(x[6],p[10])->(nt[2]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=arg[1]? arg[1][5] : 0;
   a1=arg[0]? arg[0][2] : 0;
   a0=(a0*a1);
@@ -1374,7 +1390,12 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a7=(a7*a8);
   a7=(a7/a6);
   a1=sin(a1);
-  a6=(a7*a1);
+  a9=(a7*a1);
+  a3=(a3-a9);
+  a9=arg[1]? arg[1][9] : 0;
+  a9=(a9*a8);
+  a9=(a9*a6);
+  a6=(a9*a1);
   a3=(a3-a6);
   if (res[0]!=0) res[0][0]=a3;
   a0=(a0*a1);
@@ -1384,6 +1405,8 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=(a0+a4);
   a7=(a7*a2);
   a0=(a0+a7);
+  a9=(a9*a2);
+  a0=(a0+a9);
   if (res[0]!=0) res[0][1]=a0;
   return 0;
 }
@@ -1475,7 +1498,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_e_guard_collapse_jac:(x[6],p[9])->(dg_dx[1x6]) */
+/* parkourbot_e_guard_collapse_jac:(x[6],p[10])->(dg_dx[1x6]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1580,7 +1603,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_work_bytes(casadi_int *
   return 0;
 }
 
-/* parkourbot_e_guard_fall_back_jac:(x[4],p[9])->(dg_dx[1x4]) */
+/* parkourbot_e_guard_fall_back_jac:(x[4],p[10])->(dg_dx[1x4]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1683,7 +1706,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_guard_liftoff_jac:(x[6],p[9])->(dg_dx[1x6]) */
+/* parkourbot_e_guard_liftoff_jac:(x[6],p[10])->(dg_dx[1x6]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1788,7 +1811,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff:(x[6],p[9])->(x_plus[4]) */
+/* parkourbot_e_reset_liftoff:(x[6],p[10])->(x_plus[4]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1907,7 +1930,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff_jac:(x[6],p[9])->(dR_dx[4x6]) */
+/* parkourbot_e_reset_liftoff_jac:(x[6],p[10])->(dR_dx[4x6]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2052,7 +2075,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_guard_touchdown_jac:(x[4],p[9])->(dg_dx[1x4]) */
+/* parkourbot_e_guard_touchdown_jac:(x[4],p[10])->(dg_dx[1x4]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -2155,7 +2178,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_reset_touchdown:(x[4],p[9])->(x_plus[6]) */
+/* parkourbot_e_reset_touchdown:(x[4],p[10])->(x_plus[6]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2281,7 +2304,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_e_reset_touchdown_jac:(x[4],p[9])->(dR_dx[6x4]) */
+/* parkourbot_e_reset_touchdown_jac:(x[4],p[10])->(dR_dx[6x4]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2413,7 +2436,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_section_touchdown_to:(s[2],p[9])->(x[6],dx_ds[6x2]) */
+/* parkourbot_e_section_touchdown_to:(s[2],p[10])->(x[6],dx_ds[6x2]) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2558,7 +2581,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_work_bytes(casadi_int
   return 0;
 }
 
-/* parkourbot_e_section_touchdown_from:(x[6],p[9])->(s[2],ds_dx[2x6]) */
+/* parkourbot_e_section_touchdown_from:(x[6],p[10])->(s[2],ds_dx[2x6]) */
 static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
