@@ -384,6 +384,24 @@ def cmd_audit(args):
         print(f"  report: {args.out}")
 
 
+# -- compiled engine (issue 8): export-c ---------------------------------------------------
+def cmd_export_c(args):
+    from climb.planner.export import export_c
+    from climb.planner.model import load_model
+    m = load_model(args.model)
+    if m.desc.get("phases") is None:
+        raise CliError(f"model {m.name} has no phases")
+    summary = export_c(m, args.out, _settings(args.set))
+    if args.json:
+        _emit_json(summary)
+    else:
+        print(f"exported {m.name} to {summary['out']}: {len(summary['files'])} files, "
+              f"{summary['golden_maps']} golden maps, {summary['cli_cases']} program runs; "
+              f"make -C {summary['out']} test sanitize")
+        for n in summary["notes"]:
+            print(f"  note: {n}", file=sys.stderr)
+
+
 def cmd_bench(args):
     from climb.bench import run_bench
     res = run_bench(repeats=args.repeats)
@@ -491,6 +509,16 @@ def build_parser():
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_audit)
 
+    # -- compiled engine (issue 8) --
+    s = sub.add_parser("export-c", help="a self-contained C package of a model's compiled engine "
+                       "(Makefile, CMake, example program, golden tests)")
+    s.add_argument("model")
+    s.add_argument("--out", required=True, help="directory to write the package into")
+    s.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="parameters of the golden vectors (SI; angles also 30deg)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_export_c)
+    # -- end compiled engine --
     s = sub.add_parser("bench", help="benchmarks against a plain scipy implementation, same run")
     s.add_argument("--repeats", type=_positive_int, default=20)
     s.add_argument("--json", action="store_true")
