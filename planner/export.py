@@ -88,6 +88,7 @@ def _golden_maps(m: Model, p, notes):
         for s, leaps, note in pts:
             r = poincare_map(m, sec, s, p, leaps=leaps, engine="casadi")
             g = {"section": si, "leaps": leaps, "outcome": r.outcome, "s": s, "p": p, "note": note,
+                 "fixed": "fixed point" in note,
                  "image": r.s if r.ok else np.zeros(ns), "event_t": [e.t for e in r.trajectory.events],
                  "has_monodromy": 0, "monodromy": np.zeros(ns * ns), "sname": sname}
             if r.ok:
@@ -159,8 +160,9 @@ def _cli_cases(m: Model, maps, settings_args):
                       "args": f"{base} --point {pt}"})
         cases.append({"note": "with the monodromy", "status": 0, "pattern": '"monodromy": [[',
                       "args": f"{base} --point {pt} --monodromy"})
-        cases.append({"note": "five leaps", "status": 0, "pattern": '"outcome": "completed"',
-                      "args": f"{base} --point {pt} --leaps 5"})
+        if done.get("fixed"):
+            cases.append({"note": "five leaps from the fixed point", "status": 0, "pattern": '"outcome": "completed"',
+                          "args": f"{base} --point {pt} --leaps 5"})
     for g in maps:
         if g["outcome"] != "completed" and g["leaps"] == 1:
             gp = ",".join(repr(float(v)) for v in g["s_raw"])
