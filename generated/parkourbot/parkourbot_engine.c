@@ -15,26 +15,166 @@
 #include "parkourbot_engine_functions.h"
 
 /* autonomous vector fields (time is a state where it matters): the nodes c_i are not needed */
-static const casadi_real RK_A[16][16] = {
-    {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
-    {0.05260015195876773, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
-    {0.0197250569845379, 0.0591751709536137, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
-    {0.02958758547680685, 0.0, 0.08876275643042054, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
-    {0.2413651341592667, 0.0, -0.8845494793282861, 0.924834003261792, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
-    {0.037037037037037035, 0.0, 0.0, 0.17082860872947386, 0.12546768756682242, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
-    {0.037109375, 0.0, 0.0, 0.17025221101954405, 0.06021653898045596, -0.017578125, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
-    {0.03709200011850479, 0.0, 0.0, 0.17038392571223998, 0.10726203044637328, -0.015319437748624402, 0.008273789163814023, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
-    {0.6241109587160757, 0.0, 0.0, -3.3608926294469414, -0.868219346841726, 27.59209969944671, 20.154067550477894, -43.48988418106996, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
-    {0.47766253643826434, 0.0, 0.0, -2.4881146199716677, -0.590290826836843, 21.230051448181193, 15.279233632882423, -33.28821096898486, -0.020331201708508627, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
-    {-0.9371424300859873, 0.0, 0.0, 5.186372428844064, 1.0914373489967295, -8.149787010746927, -18.52006565999696, 22.739487099350505, 2.4936055526796523, -3.0467644718982196, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
-    {2.273310147516538, 0.0, 0.0, -10.53449546673725, -2.0008720582248625, -17.9589318631188, 27.94888452941996, -2.8589982771350235, -8.87285693353063, 12.360567175794303, 0.6433927460157636, 0.0, 0.0, 0.0, 0.0, 0.0},
-    {0.054293734116568765, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003, -5.801203960010585, 0.3111643669578199, -0.1521609496625161, 0.20136540080403034, 0.04471061572777259, 0.0, 0.0, 0.0, 0.0},
-    {0.056167502283047954, 0.0, 0.0, 0.0, 0.0, 0.0, 0.25350021021662483, -0.2462390374708025, -0.12419142326381637, 0.15329179827876568, 0.00820105229563469, 0.007567897660545699, -0.008298, 0.0, 0.0, 0.0},
-    {0.03183464816350214, 0.0, 0.0, 0.0, 0.0, 0.028300909672366776, 0.053541988307438566, -0.05492374857139099, 0.0, 0.0, -0.00010834732869724932, 0.0003825710908356584, -0.00034046500868740456, 0.1413124436746325, 0.0, 0.0},
-    {-0.42889630158379194, 0.0, 0.0, 0.0, 0.0, -4.697621415361164, 7.683421196062599, 4.06898981839711, 0.3567271874552811, 0.0, 0.0, 0.0, -0.0013990241651590145, 2.9475147891527724, -9.15095847217987, 0.0}};
-static const casadi_real RK_B[12] = {0.054293734116568765, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003, -5.801203960010585, 0.3111643669578199, -0.1521609496625161, 0.20136540080403034, 0.04471061572777259};
-static const casadi_real RK_E3[13] = {-0.18980075407240762, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003, -5.801203960010585, -0.4226823213237919, -0.1521609496625161, 0.20136540080403034, 0.02265179219836082, 0.0};
-static const casadi_real RK_E5[13] = {0.01312004499419488, 0.0, 0.0, 0.0, 0.0, -1.2251564463762044, -0.4957589496572502, 1.6643771824549864, -0.35032884874997366, 0.3341791187130175, 0.08192320648511571, -0.022355307863886294, 0.0};
+/* out = y + h sum_j a_sj K_j for stage s = 1..11 and 13..15, and the solution (s = 12, weights b_j),
+ * with the nonzero coefficients of Hairer's dop853 tableau (scipy.integrate._ivp.dop853_coefficients)
+ * written out; K holds the stage derivatives, row j at K + j * stride */
+static void stage_combination(int s, int n, const casadi_real* y, casadi_real h, const casadi_real* K, int stride,
+                              casadi_real* out) {
+    int i;
+    switch (s) {
+    case 1:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)0.05260015195876773 * K[i]);
+        break;
+    case 2:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)0.0197250569845379 * K[i]
+                + (casadi_real)0.0591751709536137 * K[1 * stride + i]);
+        break;
+    case 3:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)0.02958758547680685 * K[i]
+                + (casadi_real)0.08876275643042054 * K[2 * stride + i]);
+        break;
+    case 4:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)0.2413651341592667 * K[i]
+                + (casadi_real)-0.8845494793282861 * K[2 * stride + i]
+                + (casadi_real)0.924834003261792 * K[3 * stride + i]);
+        break;
+    case 5:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)0.037037037037037035 * K[i]
+                + (casadi_real)0.17082860872947386 * K[3 * stride + i]
+                + (casadi_real)0.12546768756682242 * K[4 * stride + i]);
+        break;
+    case 6:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)0.037109375 * K[i]
+                + (casadi_real)0.17025221101954405 * K[3 * stride + i]
+                + (casadi_real)0.06021653898045596 * K[4 * stride + i]
+                + (casadi_real)-0.017578125 * K[5 * stride + i]);
+        break;
+    case 7:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)0.03709200011850479 * K[i]
+                + (casadi_real)0.17038392571223998 * K[3 * stride + i]
+                + (casadi_real)0.10726203044637328 * K[4 * stride + i]
+                + (casadi_real)-0.015319437748624402 * K[5 * stride + i]
+                + (casadi_real)0.008273789163814023 * K[6 * stride + i]);
+        break;
+    case 8:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)0.6241109587160757 * K[i]
+                + (casadi_real)-3.3608926294469414 * K[3 * stride + i]
+                + (casadi_real)-0.868219346841726 * K[4 * stride + i]
+                + (casadi_real)27.59209969944671 * K[5 * stride + i]
+                + (casadi_real)20.154067550477894 * K[6 * stride + i]
+                + (casadi_real)-43.48988418106996 * K[7 * stride + i]);
+        break;
+    case 9:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)0.47766253643826434 * K[i]
+                + (casadi_real)-2.4881146199716677 * K[3 * stride + i]
+                + (casadi_real)-0.590290826836843 * K[4 * stride + i]
+                + (casadi_real)21.230051448181193 * K[5 * stride + i]
+                + (casadi_real)15.279233632882423 * K[6 * stride + i]
+                + (casadi_real)-33.28821096898486 * K[7 * stride + i]
+                + (casadi_real)-0.020331201708508627 * K[8 * stride + i]);
+        break;
+    case 10:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)-0.9371424300859873 * K[i]
+                + (casadi_real)5.186372428844064 * K[3 * stride + i]
+                + (casadi_real)1.0914373489967295 * K[4 * stride + i]
+                + (casadi_real)-8.149787010746927 * K[5 * stride + i]
+                + (casadi_real)-18.52006565999696 * K[6 * stride + i]
+                + (casadi_real)22.739487099350505 * K[7 * stride + i]
+                + (casadi_real)2.4936055526796523 * K[8 * stride + i]
+                + (casadi_real)-3.0467644718982196 * K[9 * stride + i]);
+        break;
+    case 11:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)2.273310147516538 * K[i]
+                + (casadi_real)-10.53449546673725 * K[3 * stride + i]
+                + (casadi_real)-2.0008720582248625 * K[4 * stride + i]
+                + (casadi_real)-17.9589318631188 * K[5 * stride + i]
+                + (casadi_real)27.94888452941996 * K[6 * stride + i]
+                + (casadi_real)-2.8589982771350235 * K[7 * stride + i]
+                + (casadi_real)-8.87285693353063 * K[8 * stride + i]
+                + (casadi_real)12.360567175794303 * K[9 * stride + i]
+                + (casadi_real)0.6433927460157636 * K[10 * stride + i]);
+        break;
+    case 12:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)0.054293734116568765 * K[i]
+                + (casadi_real)4.450312892752409 * K[5 * stride + i]
+                + (casadi_real)1.8915178993145003 * K[6 * stride + i]
+                + (casadi_real)-5.801203960010585 * K[7 * stride + i]
+                + (casadi_real)0.3111643669578199 * K[8 * stride + i]
+                + (casadi_real)-0.1521609496625161 * K[9 * stride + i]
+                + (casadi_real)0.20136540080403034 * K[10 * stride + i]
+                + (casadi_real)0.04471061572777259 * K[11 * stride + i]);
+        break;
+    case 13:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)0.056167502283047954 * K[i]
+                + (casadi_real)0.25350021021662483 * K[6 * stride + i]
+                + (casadi_real)-0.2462390374708025 * K[7 * stride + i]
+                + (casadi_real)-0.12419142326381637 * K[8 * stride + i]
+                + (casadi_real)0.15329179827876568 * K[9 * stride + i]
+                + (casadi_real)0.00820105229563469 * K[10 * stride + i]
+                + (casadi_real)0.007567897660545699 * K[11 * stride + i]
+                + (casadi_real)-0.008298 * K[12 * stride + i]);
+        break;
+    case 14:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)0.03183464816350214 * K[i]
+                + (casadi_real)0.028300909672366776 * K[5 * stride + i]
+                + (casadi_real)0.053541988307438566 * K[6 * stride + i]
+                + (casadi_real)-0.05492374857139099 * K[7 * stride + i]
+                + (casadi_real)-0.00010834732869724932 * K[10 * stride + i]
+                + (casadi_real)0.0003825710908356584 * K[11 * stride + i]
+                + (casadi_real)-0.00034046500868740456 * K[12 * stride + i]
+                + (casadi_real)0.1413124436746325 * K[13 * stride + i]);
+        break;
+    case 15:
+        for (i = 0; i < n; i++)
+            out[i] = y[i] + h * ((casadi_real)-0.42889630158379194 * K[i]
+                + (casadi_real)-4.697621415361164 * K[5 * stride + i]
+                + (casadi_real)7.683421196062599 * K[6 * stride + i]
+                + (casadi_real)4.06898981839711 * K[7 * stride + i]
+                + (casadi_real)0.3567271874552811 * K[8 * stride + i]
+                + (casadi_real)-0.0013990241651590145 * K[12 * stride + i]
+                + (casadi_real)2.9475147891527724 * K[13 * stride + i]
+                + (casadi_real)-9.15095847217987 * K[14 * stride + i]);
+        break;
+    default:
+        break;
+    }
+}
+
+/* the 5th- and 3rd-order error estimates of component i */
+static void error_terms(const casadi_real* K, int stride, int i, casadi_real* e5, casadi_real* e3) {
+    *e5 = (casadi_real)0.01312004499419488 * K[i]
+          + (casadi_real)-1.2251564463762044 * K[5 * stride + i]
+          + (casadi_real)-0.4957589496572502 * K[6 * stride + i]
+          + (casadi_real)1.6643771824549864 * K[7 * stride + i]
+          + (casadi_real)-0.35032884874997366 * K[8 * stride + i]
+          + (casadi_real)0.3341791187130175 * K[9 * stride + i]
+          + (casadi_real)0.08192320648511571 * K[10 * stride + i]
+          + (casadi_real)-0.022355307863886294 * K[11 * stride + i];
+    *e3 = (casadi_real)-0.18980075407240762 * K[i]
+          + (casadi_real)4.450312892752409 * K[5 * stride + i]
+          + (casadi_real)1.8915178993145003 * K[6 * stride + i]
+          + (casadi_real)-5.801203960010585 * K[7 * stride + i]
+          + (casadi_real)-0.4226823213237919 * K[8 * stride + i]
+          + (casadi_real)-0.1521609496625161 * K[9 * stride + i]
+          + (casadi_real)0.20136540080403034 * K[10 * stride + i]
+          + (casadi_real)0.02265179219836082 * K[11 * stride + i];
+}
+
+/* dense output weights (rows 4..7 of the interpolant) */
 static const casadi_real RK_D[4][16] = {
     {-8.428938276109013, 0.0, 0.0, 0.0, 0.0, 0.5667149535193777, -3.0689499459498917, 2.38466765651207, 2.117034582445028, -0.871391583777973, 2.2404374302607883, 0.6315787787694688, -0.08899033645133331, 18.148505520854727, -9.194632392478356, -4.436036387594894},
     {10.427508642579134, 0.0, 0.0, 0.0, 0.0, 242.28349177525817, 165.20045171727028, -374.5467547226902, -22.113666853125306, 7.733432668472264, -30.674084731089398, -9.332130526430229, 15.697238121770845, -31.139403219565178, -9.35292435884448, 35.81684148639408},
@@ -193,23 +333,13 @@ static int crossed(casadi_real a, casadi_real b, int direction) {
  * guards at ynew (ws->gnew) and the stage states. Returns scipy's error norm (<= 1: accept) when want_err, else 0. */
 static casadi_real rk_step(parkourbot_workspace* ws, const phase_info* ph, const casadi_real* y, casadi_real h,
                            const casadi_real* p, casadi_real* ynew, const parkourbot_options* opt, int want_err) {
-    int n = ph->nxa, s, j, i;
+    int n = ph->nxa, s, i;
     for (i = 0; i < n; i++) ws->ystage[0][i] = y[i];
     for (s = 1; s < 12; s++) {
-        for (i = 0; i < n; i++) {
-            casadi_real acc = 0;
-            for (j = 0; j < s; j++)
-                if (RK_A[s][j] != 0) acc += RK_A[s][j] * ws->k[j][i];
-            ws->ystage[s][i] = y[i] + h * acc;
-        }
+        stage_combination(s, n, y, h, &ws->k[0][0], PARKOURBOT_NXA_MAX, ws->ystage[s]);
         rhs(ws, ph, ws->ystage[s], p, ws->k[s]);
     }
-    for (i = 0; i < n; i++) {
-        casadi_real acc = 0;
-        for (j = 0; j < 12; j++)
-            if (RK_B[j] != 0) acc += RK_B[j] * ws->k[j][i];
-        ynew[i] = y[i] + h * acc;
-    }
+    stage_combination(12, n, y, h, &ws->k[0][0], PARKOURBOT_NXA_MAX, ynew);
     /* f(ynew) (the next step's first stage) and the guards there, in one call */
     ws->n_rhs++;
     call1(ws, ph->fg, ynew, p, ws->k[12], ws->gnew);
@@ -217,12 +347,9 @@ static casadi_real rk_step(parkourbot_workspace* ws, const phase_info* ph, const
     {
         casadi_real e5 = 0, e3 = 0, denom;
         for (i = 0; i < n; i++) {
-            casadi_real a5 = 0, a3 = 0, sc;
+            casadi_real a5, a3, sc;
             casadi_real ya = fabs(y[i]), yb = fabs(ynew[i]);
-            for (j = 0; j < 13; j++) {
-                a5 += RK_E5[j] * ws->k[j][i];
-                a3 += RK_E3[j] * ws->k[j][i];
-            }
+            error_terms(&ws->k[0][0], PARKOURBOT_NXA_MAX, i, &a5, &a3);
             sc = opt->atol + (ya > yb ? ya : yb) * opt->rtol;
             a5 /= sc;
             a3 /= sc;
@@ -238,13 +365,12 @@ static casadi_real rk_step(parkourbot_workspace* ws, const phase_info* ph, const
 /* the variational equations on the stages of the last rk_step: Phinew = Phi + h sum b_j K_j,
  * K_s = J(ystage_s) (Phi + h sum_j a_sj K_j) */
 static void var_step(parkourbot_workspace* ws, const phase_info* ph, casadi_real h, const casadi_real* p, int ns) {
-    int nx = ph->nx, m = nx * ns, s, j, i, r, c, q;
+    int nx = ph->nx, m = nx * ns, s, r, c, q;
     for (s = 0; s < 12; s++) {
-        for (i = 0; i < m; i++) {
-            casadi_real acc = 0;
-            for (j = 0; j < s; j++)
-                if (RK_A[s][j] != 0) acc += RK_A[s][j] * ws->Kphi[j][i];
-            ws->Phitmp[i] = ws->Phi[i] + h * acc;
+        if (s == 0) {
+            for (q = 0; q < m; q++) ws->Phitmp[q] = ws->Phi[q];
+        } else {
+            stage_combination(s, m, ws->Phi, h, &ws->Kphi[0][0], PARKOURBOT_NX_MAX * PARKOURBOT_NS_MAX, ws->Phitmp);
         }
         call1(ws, ph->jac, ws->ystage[s], p, ws->jac, NULL);
         for (c = 0; c < ns; c++)
@@ -254,13 +380,8 @@ static void var_step(parkourbot_workspace* ws, const phase_info* ph, casadi_real
                 ws->Kphi[s][c * nx + r] = acc;
             }
     }
-    for (i = 0; i < m; i++) {
-        casadi_real acc = 0;
-        for (j = 0; j < 12; j++)
-            if (RK_B[j] != 0) acc += RK_B[j] * ws->Kphi[j][i];
-        ws->Phinew[i] = ws->Phi[i] + h * acc;
-    }
-    for (i = 0; i < m; i++) ws->Phi[i] = ws->Phinew[i];
+    stage_combination(12, m, ws->Phi, h, &ws->Kphi[0][0], PARKOURBOT_NX_MAX * PARKOURBOT_NS_MAX, ws->Phinew);
+    for (q = 0; q < m; q++) ws->Phi[q] = ws->Phinew[q];
 }
 
 /* dense output of the accepted step y -> ynew of size h (3 more stages), as scipy's Dop853DenseOutput */
@@ -268,12 +389,7 @@ static void dense_prepare(parkourbot_workspace* ws, const phase_info* ph, const 
                           casadi_real h, const casadi_real* p) {
     int n = ph->nxa, s, j, i, r;
     for (s = 13; s < 16; s++) {
-        for (i = 0; i < n; i++) {
-            casadi_real acc = 0;
-            for (j = 0; j < s; j++)
-                if (RK_A[s][j] != 0) acc += RK_A[s][j] * ws->k[j][i];
-            ws->ytmp[i] = y[i] + h * acc;
-        }
+        stage_combination(s, n, y, h, &ws->k[0][0], PARKOURBOT_NXA_MAX, ws->ytmp);
         rhs(ws, ph, ws->ytmp, p, ws->k[s]);
     }
     for (i = 0; i < n; i++) {
