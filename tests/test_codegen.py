@@ -61,7 +61,10 @@ def test_render_equals_committed_files(rendered, name):
     files = rendered[name]
     on_disk = {p.name: p.read_bytes() for p in (GEN / name).iterdir() if p.is_file()}
     assert set(files) == set(on_disk) == {"functions.casadi", f"{name}_functions.c", f"{name}_functions.h",
-                                          f"{name}_model.h", "equations.md", "model.json", "manifest.json"}
+                                          f"{name}_model.h", "equations.md", "model.json", "manifest.json",
+                                          # the compiled hybrid engine (tests/test_engine.py)
+                                          f"{name}_engine.c", f"{name}_engine.h",
+                                          f"{name}_engine_functions.c", f"{name}_engine_functions.h"}
     for rel, data in files.items():
         assert data == on_disk[rel], rel
 
