@@ -229,6 +229,19 @@ def test_dtar_flow_matches_scipy_over_its_timeout():
     assert np.max(np.abs(ref.y[:, -1] - x)) < 1e-8 * max(1.0, np.max(np.abs(x)))
 
 
+def test_singular_mass_matrix_is_invalid_input_in_both_engines():
+    """Zero masses and inertias: the CasADi path refuses the state (singular mass matrix), the
+    compiled one finds the right-hand side undefined; batch_map names both invalid_input."""
+    from climb.planner.batch import batch_map
+    m, p, sec, s, _x = gait("dsac")
+    p0 = p.copy()
+    for name in ("m1", "m2", "I1", "I2"):
+        p0[m.param_index(name)] = 0.0
+    for eng in ("compiled", "casadi"):
+        r = batch_map(m, "release", [s, s], [p, p0], engine=eng)
+        assert r.outcomes == ["completed", "invalid_input"], (eng, r.outcomes)
+
+
 def test_batch_threads_and_per_point_parameters():
     m, p, sec, s, _x = gait("dsac")
     eng = engine(m)

@@ -539,6 +539,12 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
         return r;
     }
     rhs(ws, ph, ws->y, p, ws->k[0]);
+    if (!all_finite(ws->k[0], n)) {
+        /* the equations are not defined here (a singular mass matrix: zero masses and inertias) */
+        for (i = 0; i < n; i++) ws->k[12][i] = ws->k[0][i];
+        r.outcome = DSAC_INVALID_INPUT;
+        return r;
+    }
     while (t < tmax) {
         casadi_real err, best = -1;
         int hit = -1, fric = 0;
@@ -891,6 +897,10 @@ int dsac_rt_advance(dsac_rt_state* st, dsac_workspace* ws, casadi_real dt, int s
                 }
             }
             rhs(ws, ph, ws->y, st->p, ws->k[0]);
+            if (!all_finite(ws->k[0], ph->nxa)) {
+                st->outcome = DSAC_INVALID_INPUT;
+                return st->outcome;
+            }
             entered = 1;
         }
         rk_step(ws, ph, ws->y, hs, st->p, ws->ynew, opt, 0);

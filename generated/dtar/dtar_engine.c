@@ -447,6 +447,12 @@ static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const ph
         return r;
     }
     rhs(ws, ph, ws->y, p, ws->k[0]);
+    if (!all_finite(ws->k[0], n)) {
+        /* the equations are not defined here (a singular mass matrix: zero masses and inertias) */
+        for (i = 0; i < n; i++) ws->k[12][i] = ws->k[0][i];
+        r.outcome = DTAR_INVALID_INPUT;
+        return r;
+    }
     while (t < tmax) {
         casadi_real err, best = -1;
         int hit = -1, fric = 0;
@@ -673,6 +679,10 @@ int dtar_rt_advance(dtar_rt_state* st, dtar_workspace* ws, casadi_real dt, int s
         if (!entered) {
             entry_guards(ws, ph, ws->y, st->p, st->disarm, opt->strict_entry);
             rhs(ws, ph, ws->y, st->p, ws->k[0]);
+            if (!all_finite(ws->k[0], ph->nxa)) {
+                st->outcome = DTAR_INVALID_INPUT;
+                return st->outcome;
+            }
             entered = 1;
         }
         rk_step(ws, ph, ws->y, hs, st->p, ws->ynew, opt, 0);

@@ -533,6 +533,12 @@ static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* o
         return r;
     }
     rhs(ws, ph, ws->y, p, ws->k[0]);
+    if (!all_finite(ws->k[0], n)) {
+        /* the equations are not defined here (a singular mass matrix: zero masses and inertias) */
+        for (i = 0; i < n; i++) ws->k[12][i] = ws->k[0][i];
+        r.outcome = PARKOURBOT_INVALID_INPUT;
+        return r;
+    }
     while (t < tmax) {
         casadi_real err, best = -1;
         int hit = -1, fric = 0;
@@ -885,6 +891,10 @@ int parkourbot_rt_advance(parkourbot_rt_state* st, parkourbot_workspace* ws, cas
                 }
             }
             rhs(ws, ph, ws->y, st->p, ws->k[0]);
+            if (!all_finite(ws->k[0], ph->nxa)) {
+                st->outcome = PARKOURBOT_INVALID_INPUT;
+                return st->outcome;
+            }
             entered = 1;
         }
         rk_step(ws, ph, ws->y, hs, st->p, ws->ynew, opt, 0);

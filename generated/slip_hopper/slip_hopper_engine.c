@@ -532,6 +532,12 @@ static phase_end run_phase(slip_hopper_workspace* ws, const slip_hopper_options*
         return r;
     }
     rhs(ws, ph, ws->y, p, ws->k[0]);
+    if (!all_finite(ws->k[0], n)) {
+        /* the equations are not defined here (a singular mass matrix: zero masses and inertias) */
+        for (i = 0; i < n; i++) ws->k[12][i] = ws->k[0][i];
+        r.outcome = SLIP_HOPPER_INVALID_INPUT;
+        return r;
+    }
     while (t < tmax) {
         casadi_real err, best = -1;
         int hit = -1, fric = 0;
@@ -884,6 +890,10 @@ int slip_hopper_rt_advance(slip_hopper_rt_state* st, slip_hopper_workspace* ws, 
                 }
             }
             rhs(ws, ph, ws->y, st->p, ws->k[0]);
+            if (!all_finite(ws->k[0], ph->nxa)) {
+                st->outcome = SLIP_HOPPER_INVALID_INPUT;
+                return st->outcome;
+            }
             entered = 1;
         }
         rk_step(ws, ph, ws->y, hs, st->p, ws->ynew, opt, 0);
