@@ -408,8 +408,15 @@ def cmd_bench(args):
     if args.json:
         _emit_json(res)
     else:
-        print(f"DSAC Poincare map: {res['map_us']:.0f} us (climb) vs {res['scipy_map_us']:.0f} us "
-              f"(scipy solve_ivp, lambdified rhs, events): speed-up x{res['map_speedup_vs_scipy']:.2f}")
+        engine = "compiled" if res.get("compiled_map_us") else "casadi"
+        ours = res["compiled_map_us"] or res["map_us"]
+        print(f"DSAC Poincare map: {ours:.0f} us ({engine} engine) vs {res['scipy_map_us']:.0f} us "
+              f"(careful scipy: solve_ivp DOP853, cse'd lambdified rhs, directed events): "
+              f"speed-up x{res['map_speedup_vs_scipy']:.1f}, agreement {res['map_agreement']:.1e}")
+        print(f"poincare_map (default engine): {res['map_us']:.0f} us; CasADi path {res['casadi_map_us']:.0f} us")
+        if res.get("batch_maps_per_s"):
+            print(f"batch: {res['batch_maps_per_s']:.0f} maps/s on all cores, "
+                  f"x{res['batch_speedup_vs_one_core']:.2f} vs one core")
         print(f"fixed point with exact multipliers (warm): {res['fixed_point_ms']:.1f} ms")
 
 
