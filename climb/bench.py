@@ -104,6 +104,19 @@ def _best_of(fn, repeats, rounds=3):
     return best
 
 
+def _interleaved(fns, rounds=5):
+    """Per-call times of several (fn, repeats): the rounds alternate between them, so that all
+    see the same load of a shared machine; the best round of each."""
+    best = [math.inf] * len(fns)
+    for _ in range(rounds):
+        for k, (fn, repeats) in enumerate(fns):
+            t0 = time.perf_counter()
+            for _ in range(repeats):
+                fn()
+            best[k] = min(best[k], (time.perf_counter() - t0) / repeats)
+    return best
+
+
 def run_bench(repeats=20):
     from climb.planner.batch import batch_map, compiled_engine
     from climb.planner.model import load_model
@@ -120,13 +133,16 @@ def run_bench(repeats=20):
            "tolerances": {"rtol": RTOL, "atol": ATOL}}
 
     ours = poincare_map(m, sec, s, p).s
-    out["map_us"] = _best_of(lambda: poincare_map(m, sec, s, p), repeats * 10) * 1e6
-    out["casadi_map_us"] = _best_of(lambda: poincare_map(m, sec, s, p, engine="casadi"), max(3, repeats // 4)) * 1e6
-
     scipy_map = careful_scipy_dsac(p)
     theirs = scipy_map(s)
-    out["scipy_map_us"] = _best_of(lambda: scipy_map(s), max(3, repeats // 4)) * 1e6
     out["map_agreement"] = float(np.max(np.abs(sec.diff(ours, theirs))))
+    timed = [(lambda: scipy_map(s), max(2, repeats // 8)),
+             (lambda: poincare_map(m, sec, s, p), repeats * 5),
+             (lambda: poincare_map(m, sec, s, p, engine="casadi"), max(2, repeats // 8))]
+    if eng is not None:
+        timed.append((lambda: eng.map("release", s, p), repeats * 10))
+    times = _interleaved(timed)
+    out["scipy_map_us"], out["map_us"], out["casadi_map_us"] = (t * 1e6 for t in times[:3])
 
     fp = lambda: find_fixed_point(m, "release", p, guesses=[s + 1e-3], warmup=0)  # noqa: E731
     fp()
@@ -134,14 +150,14 @@ def run_bench(repeats=20):
 
     if eng is not None:
         one, _oc, _ = eng.map("release", s, p)
-        out["compiled_map_us"] = _best_of(lambda: eng.map("release", s, p), repeats * 20) * 1e6
+        out["compiled_map_us"] = times[3] * 1e6
         out["compiled_agreement_with_default"] = float(np.max(np.abs(sec.diff(one, ours))))
         n = 4000
         rng = np.random.default_rng(0)
         S = s + 1e-3 * rng.standard_normal((n, 3))
         P = np.tile(p, (n, 1))
-        t1 = _best_of(lambda: eng.batch_map("release", S, P, threads=1), 1)
-        tn = _best_of(lambda: batch_map(m, sec, S, P), 1)
+        t1, tn = _interleaved([(lambda: eng.batch_map("release", S, P, threads=1), 1),
+                               (lambda: batch_map(m, sec, S, P), 1)], rounds=3)
         out["batch_map_us_one_core"] = t1 / n * 1e6
         out["batch_maps_per_s"] = n / tn
         out["batch_speedup_vs_one_core"] = t1 / tn
