@@ -160,6 +160,8 @@ def _cli_cases(m: Model, maps, settings_args):
                       "args": f"{base} --point {pt}"})
         cases.append({"note": "with the monodromy", "status": 0, "pattern": '"monodromy": [[',
                       "args": f"{base} --point {pt} --monodromy"})
+        cases.append({"note": "the thesis's contact reading", "status": 0, "pattern": '"outcome": "completed"',
+                      "args": f"{base} --point {pt} --thesis-contact"})
         if done.get("fixed"):
             cases.append({"note": "five leaps from the fixed point", "status": 0, "pattern": '"outcome": "completed"',
                           "args": f"{base} --point {pt} --leaps 5"})
@@ -179,7 +181,8 @@ def _cli_cases(m: Model, maps, settings_args):
            ("an unknown section", f"--section no_such_section --point {pt}", "unknown section"),
            ("no point", base, "--point is required"),
            ("a bad leap count", f"{base} --point {pt} --leaps 0", "--leaps"),
-           ("an unknown argument", f"{base} --point {pt} --frobnicate 1", "unknown argument")]
+           ("an unknown argument", f"{base} --point {pt} --frobnicate 1", "unknown argument"),
+           ("a negative friction coefficient", f"{base} --point {pt} --friction -1", "--friction")]
     for note, args, pat in bad:
         cases.append({"note": note, "status": 2, "pattern": pat, "args": args})
     return cases

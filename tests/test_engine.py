@@ -109,6 +109,21 @@ def test_twenty_leaps_compiled_casadi_scipy_agree(name):
 
 
 @pytest.mark.parametrize("name", ["dsac", "parkourbot", "slip"])
+def test_events_lie_on_their_guards_to_1e12_of_the_phase(name):
+    """At every located event g(x-) = 0 to within a time error |g| / |dg/dt| of 1e-12 of the phase."""
+    m, p, sec, s, x0 = gait3(name)
+    _out, ce = c_events(m, x0, sec.phase, p, sec.guard, 5)
+    t_prev = 0.0
+    for e in ce:
+        g = float(m.functions[f"guard_{e['guard']}"](e["x_minus"], p))
+        dg = _vec(m.functions[f"guard_{e['guard']}_jac"](e["x_minus"], p))
+        f = _vec(m.functions[f"{e['phase']}_rhs"](e["x_minus"], p))
+        dt_err = abs(g) / abs(dg @ f)
+        assert dt_err <= 1e-12 * max(e["t"] - t_prev, 1e-3), (e["guard"], dt_err)
+        t_prev = e["t"]
+
+
+@pytest.mark.parametrize("name", ["dsac", "parkourbot", "slip"])
 def test_monodromy_matches_finite_differences_and_casadi(name):
     from climb.planner.poincare import monodromy, poincare_map
     m, p, sec, s, _x = gait3(name)

@@ -494,8 +494,10 @@ static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const ph
                 for (i = 0; i < n; i++) ws->ynew[i] = ws->y[i];
                 for (i = 0; i < n; i++) ws->k[12][i] = ws->k[0][i];
             } else {
-                if (best < 1) rk_step(ws, ph, ws->y, best * h, p, ws->ynew, opt, 0);
-                if (var) var_step(ws, ph, best * h, p, ns);
+                casadi_real d = best * h;
+                if (best < 1) rk_step(ws, ph, ws->y, d, p, ws->ynew, opt, 0);
+                if (var) var_step(ws, ph, d, p, ns);
+                best = d / h;
             }
             for (i = 0; i < n; i++) ws->y[i] = ws->ynew[i];
             r.guard = which;

@@ -590,8 +590,27 @@ static phase_end run_phase(slip_hopper_workspace* ws, const slip_hopper_options*
                 for (i = 0; i < n; i++) ws->ynew[i] = ws->y[i];
                 for (i = 0; i < n; i++) ws->k[12][i] = ws->k[0][i];
             } else {
-                if (best < 1) rk_step(ws, ph, ws->y, best * h, p, ws->ynew, opt, 0);
-                if (var) var_step(ws, ph, best * h, p, ns);
+                casadi_real d = best * h;
+                if (best < 1) rk_step(ws, ph, ws->y, d, p, ws->ynew, opt, 0);
+                if (which >= 0) {
+                    /* Newton on the genuine step (as hybrid.py's _refine) until the event time is
+                     * within 1e-13 of the phase time: the dense output is one order lower */
+                    const guard_info* G = &GUARDS[ph->guard_ids[which]];
+                    casadi_real eps = sizeof(casadi_real) < sizeof(double) ? (casadi_real)1e-5 : (casadi_real)1e-13;
+                    int it, q;
+                    for (it = 0; it < 3; it++) {
+                        casadi_real gd = 0, delta;
+                        call1(ws, G->jac, ws->ynew, p, ws->dg, NULL);
+                        for (q = 0; q < ph->nx; q++) gd += ws->dg[q] * ws->k[12][q];
+                        if (gd == 0 || !isfinite(gd)) break;
+                        delta = ws->gnew[which] / gd;
+                        if (!(fabs(delta) > eps * (t + d)) || !(d - delta > 0)) break;
+                        d -= delta;
+                        rk_step(ws, ph, ws->y, d, p, ws->ynew, opt, 0);
+                    }
+                }
+                if (var) var_step(ws, ph, d, p, ns);
+                best = d / h;
             }
             for (i = 0; i < n; i++) ws->y[i] = ws->ynew[i];
             r.guard = which;
