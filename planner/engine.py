@@ -231,26 +231,39 @@ class CompiledEngine:
         return {"rhs": c3[0], "steps": c3[1], "rejected": c3[2]}
 
     # -- calls ------------------------------------------------------------------------
+    def _buffers(self):
+        b = getattr(self._local, "buf", None)
+        if b is None:
+            ns = max([len(self.model.desc["sections"][sn]["state"]) for sn in self.sections] + [1])
+            b = self._local.buf = ((C.c_double * ns)(), (C.c_double * self.np)(), (C.c_double * ns)(),
+                                   (C.c_double * (ns * ns))())
+        return b
+
     def map(self, section_name, s, p_start, P=None, leaps=1, monodromy=False, strict_entry=True,
             friction=None, rtol=None, atol=None):
         """(image, outcome, monodromy or None) of `leaps` section maps; P: rows of per-leap parameters."""
         si, ns = self._sections.get(section_name) or (self.section_index(section_name), None)
-        s = np.ascontiguousarray(s, dtype=float).ravel()
-        if s.shape != (ns,):
-            raise ModelError(f"section {section_name} points have {ns} values, got {s.size}")
-        p_start = np.ascontiguousarray(p_start, dtype=float).ravel()
+        sl = np.asarray(s, dtype=float).ravel().tolist()
+        pl = np.asarray(p_start, dtype=float).ravel().tolist()
+        if len(sl) != ns:
+            raise ModelError(f"section {section_name} points have {ns} values, got {len(sl)}")
+        if len(pl) != self.np:
+            raise ModelError(f"model {self.name} has {self.np} parameters")
+        sb, pb, ob, mb = self._buffers()
+        sb[:ns] = sl
+        pb[:] = pl
         if P is None:
-            P, rows = p_start, 1
+            Pa, rows = pb, 1
         else:
             P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
             rows = P.shape[0]
-        if p_start.shape != (self.np,) or P.size != rows * self.np:
-            raise ModelError(f"model {self.name} has {self.np} parameters")
-        out = np.empty(ns)
-        mono = np.empty((ns, ns), order="F") if monodromy else None
+            if P.size != rows * self.np:
+                raise ModelError(f"model {self.name} has {self.np} parameters")
+            Pa = P.ctypes.data
         o = self.options(strict_entry, friction, rtol, atol)
-        rc = self._map(self.workspace(), o, si, s.ctypes.data, p_start.ctypes.data, P.ctypes.data,
-                       rows, int(leaps), out.ctypes.data, mono.ctypes.data if monodromy else None)
+        rc = self._map(self.workspace(), o, si, sb, pb, Pa, rows, int(leaps), ob, mb if monodromy else None)
+        out = np.array(ob[:ns])
+        mono = np.array(mb[:ns * ns]).reshape(ns, ns, order="F") if monodromy else None
         return out, self.outcomes[rc], mono
 
     def simulate(self, phase, x0, P, stop_guard=None, stops=1, max_events=0, strict_entry=True, friction=None,
