@@ -4,17 +4,18 @@
  * scipy.integrate.DOP853) with scipy's error norm and step-size control. Events: a guard
  * crosses zero in its direction between two accepted steps (the crossing test of
  * climb.planner.hybrid._crossed); the time is located on the dense output (Illinois
- * regula falsi, to 1e-14 of the step) and the state at the event is one genuine RK step of
- * that length from the step start, so that its derivative (variational equations on the
- * same stages) is exact for the discrete flow. Monodromy: Phi -> DR (I - f dg^T / dg.f) Phi
- * at every event (saltation). See docs/performance.md.
+ * regula falsi, to 1e-14 of the step) and polished by Newton on genuine RK steps from the
+ * step start, so that the event state is a genuine step and its derivative (variational
+ * equations on the same stages) is exact for the discrete flow. Monodromy:
+ * Phi -> DR (I - f dg^T / dg.f) Phi at every event (saltation). The vector fields are
+ * autonomous (time is a state where it matters), so the RK nodes c_i are not needed.
+ * See docs/performance.md.
  */
 #include <math.h>
 #include <stddef.h>
 #include "dtar_engine.h"
 #include "dtar_engine_functions.h"
 
-/* autonomous vector fields (time is a state where it matters): the nodes c_i are not needed */
 /* out = y + h sum_j a_sj K_j for stage s = 1..11 and 13..15, and the solution (s = 12, weights b_j),
  * with the nonzero coefficients of Hairer's dop853 tableau (scipy.integrate._ivp.dop853_coefficients)
  * written out; K holds the stage derivatives, row j at K + j * stride */
