@@ -121,7 +121,7 @@ class CompiledEngine:
         self.name = n
         self.np = len(model.param_names)
         self.phases = list(model.desc["phase_order"])
-        self.guards = list(model.desc["guards"])
+        self.guards = sorted(model.desc["guards"])      # the engine's order (modelgen.engine)
         self.sections = list(model.desc["section_order"])
         lib_ws = getattr(lib, f"{n}_workspace_size")
         lib_ws.restype = C.c_long
