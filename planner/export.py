@@ -288,7 +288,7 @@ def export_c(m: Model, out, settings=None) -> dict:
     measured = _stack_and_size(out, name)
     float_line = _float_accuracy(out, name)
     readme = TEMPLATES.get_template("export_README.md.j2").render(
-        **ctx, title=m.desc["title"], params=list(zip(m.param_names, p)), notes=notes,
+        **ctx, title=m.desc["title"], phase0=m.desc["phase_order"][0], params=list(zip(m.param_names, p)), notes=notes,
         size_text=measured[0] if measured else None, stack=measured[1] if measured else None,
         float_line=float_line, n_maps=len(maps), n_cli=len(ctx["cli"]),
         section_info=[(s, m.desc["sections"][s]["state"]) for s in m.desc["section_order"]],

@@ -51,6 +51,13 @@ def test_dsac_export_passes_make_test(tmp_root):
     assert "all checks passed" in r.stdout and "run_tests: all passed" in r.stdout
     readme = (out / "README.md").read_text()
     assert "Worst-case stack depth" in readme and "bytes" in readme and "dsac_engine.o" in readme
+    # the README's controller-loop example compiles against the exported header
+    snippet = readme.split("```c\n", 1)[1].split("```", 1)[0]
+    (out / "readme_example.c").write_text(snippet)
+    cc = shutil.which("cc") or shutil.which("gcc")
+    r = subprocess.run([cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", "readme_example.c",
+                        "-o", "readme_example.o"], cwd=out, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
 
 
 def test_dsac_poincare_maps_the_fixed_point_onto_itself(tmp_root):
