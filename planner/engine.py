@@ -147,6 +147,11 @@ class CompiledEngine:
             f["batch"] = getattr(lib, f"{n}_batch_map")
             f["batch"].argtypes = [C.c_void_p, C.POINTER(Options), C.c_int, C.c_long, _DP, _DP, C.c_int, _DP, _IP]
             f["batch"].restype = None
+        f["simulate_record"] = getattr(lib, f"{n}_simulate_record")
+        f["simulate_record"].argtypes = [C.c_void_p, C.POINTER(Options), C.c_int, C.c_void_p, C.c_void_p, C.c_int,
+                                         C.c_int, C.c_int, C.c_int, C.c_int, C.c_void_p, C.c_long,
+                                         C.POINTER(C.c_long)]
+        f["simulate_record"].restype = C.c_int
         f["event_get"] = getattr(lib, f"{n}_event_get")
         f["event_get"].argtypes = [C.c_void_p, C.c_int, _DP, _IP, _DP, _DP]
         f["events_copy"] = getattr(lib, f"{n}_events_copy")
@@ -294,6 +299,36 @@ class CompiledEngine:
             nxf = self.nx[fph]
             J = np.asarray(Jo).ravel(order="F")[:nxf * ns].reshape(nxf, ns, order="F")
         return self.outcomes[rc], self.phases[fph], t.value, x[:self.nx[fph]].copy(), J
+
+    def simulate_record(self, phase, x0, P, stop_guard=None, stops=1, max_events=0, strict_entry=True,
+                        friction=None, per_step=4):
+        """(outcome, samples): `simulate` with the trajectory sampled; samples is a list of
+        (segment index, phase, t array, x array) in order."""
+        ph = self.phases.index(phase)
+        x0 = np.ascontiguousarray(x0, dtype=float).ravel()
+        P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
+        gi = -1 if stop_guard is None else self.guards.index(stop_guard)
+        o = self.options(strict_entry, friction)
+        width = self.nx_max + 3
+        max_rows = 4096
+        ws = self.workspace()
+        while True:
+            rows = np.empty((max_rows, width))
+            n = C.c_long()
+            rc = self._f["simulate_record"](ws, o, ph, x0.ctypes.data, P.ctypes.data, P.shape[0], gi, int(stops),
+                                            int(max_events), int(per_step), rows.ctypes.data, max_rows, C.byref(n))
+            if n.value <= max_rows:
+                break
+            max_rows = n.value
+        rows = rows[:n.value]
+        samples = []
+        if len(rows):
+            cuts = np.flatnonzero(np.diff(rows[:, 0])) + 1
+            for block in np.split(rows, cuts):
+                phi = int(block[0, 1])
+                samples.append((int(block[0, 0]), self.phases[phi], block[:, 2].copy(),
+                                block[:, 3:3 + self.nx[phi]].copy()))
+        return self.outcomes[rc], samples
 
     def batch_map(self, section_name, S, P, leaps=1, strict_entry=True, threads=None, rtol=None, atol=None):
         """Map each row of S with the parameters of the same row of P; (images, outcomes)."""

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 from scipy import optimize
 
-from .hybrid import Event, Simulator, Trajectory
+from .hybrid import Event, Segment, Simulator, Trajectory
 from .integrate import check_mass_matrix, phase_flow
 from .model import Model, ModelError
 from .progress import Progress
@@ -138,24 +138,12 @@ def _compiled(model, sim=None, engine="auto"):
     return compiled_engine(model)
 
 
-class CompiledTrajectory:
-    """A Trajectory whose events come from the compiled engine; the sampled segments (for
-    plots) are computed on first access by the CasADi Simulator over the same leaps."""
+class CompiledTrajectory(Trajectory):
+    """A Trajectory from the compiled engine: the events, and with record=True the segments
+    sampled at every accepted step and at 3 dense-output points inside it."""
 
-    def __init__(self, events, outcome, message, t_end, resample=None):
-        self.events, self.outcome, self.message, self.t_end = events, outcome, message, t_end
-        self._resample = resample
-        self._segments = None if resample is not None else []
-
-    @property
-    def ok(self):
-        return self.outcome == "completed"
-
-    @property
-    def segments(self):
-        if self._segments is None:
-            self._segments = self._resample().segments
-        return self._segments
+    def __init__(self, events, outcome, message, t_end):
+        super().__init__(segments=[], events=events, outcome=outcome, message=message, t_end=t_end)
 
 
 _MASS_CHECKED: dict = {}
@@ -183,8 +171,15 @@ def _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_en
         if x0.shape != (nx0,) or not np.all(np.isfinite(x0)):
             raise ModelError(f"initial state for phase {section.phase} must be {nx0} finite numbers")
         _check_mass_once(model, section.phase, x0, rows[0])
-    s1, outcome, _ = eng.map(section.name, s, p_start, rows, leaps=leaps, strict_entry=strict_entry,
-                             friction=friction)
+    samples = None
+    if record:
+        x0 = np.array(section.to_state(s, p_start)).ravel()
+        outcome, samples = eng.simulate_record(section.phase, x0, rows, stop_guard=section.guard, stops=leaps,
+                                               strict_entry=strict_entry, friction=friction)
+        s1 = None
+    else:
+        s1, outcome, _ = eng.map(section.name, s, p_start, rows, leaps=leaps, strict_entry=strict_entry,
+                                 friction=friction)
     if outcome == "invalid_input":
         nx0 = len(model.desc["phases"][section.phase]["state"])
         raise ModelError(f"initial state for phase {section.phase} must be {nx0} finite numbers")
@@ -208,15 +203,15 @@ def _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_en
         message = f"guard {section.guard} was not reached in {20 * max(leaps, 1) + 20} events"
     else:
         message = Simulator._outcome_message(outcome, events[-1].phase if events else section.phase, t_end)
-    resample = None
-    if record:
-        def resample():
-            return poincare_map(model, section, s, p, leaps=leaps, controls=controls, record=True,
-                                friction=friction, strict_entry=strict_entry, changes=changes,
-                                engine="casadi").trajectory
-    tr = CompiledTrajectory(events, outcome, message, t_end, resample)
+    tr = CompiledTrajectory(events, outcome, message, t_end)
+    if samples is not None:
+        # one segment per phase run, with the parameters of its event
+        tr.segments.extend(Segment(ph, t, x, events[min(k, len(events) - 1)].p) for k, ph, t, x in samples)
     if outcome != "completed":
         return MapResult(np.full(len(section.state_names), np.nan), tr, False, outcome, message)
+    if s1 is None:
+        last = events[-1]
+        s1 = section.wrap(np.array(section.from_state(last.x_plus, last.p)).ravel())
     return MapResult(s1, tr, True, "completed", "")
 
 

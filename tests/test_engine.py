@@ -108,6 +108,27 @@ def test_twenty_leaps_compiled_casadi_scipy_agree(name):
         assert dt < 1e-9 and dx < 1e-9 and ds < 1e-9, (label, dt, dx, ds)
 
 
+@pytest.mark.parametrize("name", ["dsac", "parkourbot"])
+def test_recorded_samples_lie_on_the_scipy_trajectory(name):
+    """poincare_map(record=True) samples every accepted step and 3 dense-output points inside it;
+    each sample agrees with scipy's dense output of the same phase (RefSim) to 1e-9."""
+    from climb.planner.poincare import poincare_map
+    m, p, sec, s, x0 = gait(name)
+    r = poincare_map(m, sec, s, p, leaps=2, record=True)
+    _ev, out, sols = RefSim(m).simulate(x0, sec.phase, p, sec.guard, 2)
+    assert r.ok and out == "completed"
+    assert [g.phase for g in r.trajectory.segments] == [ph for ph, _p, _s in sols]
+    worst, n = 0.0, 0
+    for seg, (_ph, _pp, sol) in zip(r.trajectory.segments, sols):
+        assert np.all(np.diff(seg.t) > 0) and len(seg.t) >= 5
+        for t, x in zip(seg.t, seg.x):
+            ref = sol.sol(min(max(t, sol.t[0]), sol.t[-1]))[:len(x)]
+            worst = max(worst, float(np.max(np.abs(ref - x))))
+            n += 1
+    print(f"{name}: {n} samples, largest difference from scipy {worst:.2e}")
+    assert worst < 1e-9
+
+
 @pytest.mark.parametrize("name", ["dsac", "parkourbot", "slip"])
 def test_events_lie_on_their_guards_to_1e12_of_the_phase(name):
     """At every located event g(x-) = 0 to within a time error |g| / |dg/dt| of 1e-12 of the phase."""

@@ -134,6 +134,11 @@ typedef struct {
     int n_events;
     dsac_event events[DSAC_EVENT_LOG];
     long n_steps, n_rejected, n_rhs;
+    /* trajectory samples of dsac_simulate_record (NULL otherwise) */
+    casadi_real* rec;
+    long rec_max, rec_n;
+    int rec_per_step, rec_segment;
+    casadi_real rec_t0;
 } dsac_workspace;
 
 /* the real-time stepper's state (see dsac_rt_advance) */
@@ -174,6 +179,13 @@ int dsac_outcome_count(void);
 int dsac_simulate(dsac_workspace* ws, const dsac_options* opt, int phase,
                         const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
                         int max_events, const casadi_real* J0, int ns, casadi_real* J_out);
+/* dsac_simulate that also samples the trajectory: every phase run is one segment, its rows
+ * (NX_MAX + 3 values: segment, phase, t, x) are the phase start, per_step - 1 dense-output points
+ * inside every accepted step, every step end and the event. Rows past max_rows are counted in
+ * *n_rows but not written. */
+int dsac_simulate_record(dsac_workspace* ws, const dsac_options* opt, int phase,
+                               const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
+                               int max_events, int per_step, casadi_real* rows, long max_rows, long* n_rec);
 
 /* The Poincare map of `section` iterated `leaps` times from section point s: p_start embeds s
  * (section_<s>_to_state), then leap i uses row min(i, n_rows - 1) of P. s_out gets the image

@@ -128,6 +128,11 @@ typedef struct {
     int n_events;
     dtar_event events[DTAR_EVENT_LOG];
     long n_steps, n_rejected, n_rhs;
+    /* trajectory samples of dtar_simulate_record (NULL otherwise) */
+    casadi_real* rec;
+    long rec_max, rec_n;
+    int rec_per_step, rec_segment;
+    casadi_real rec_t0;
 } dtar_workspace;
 
 /* the real-time stepper's state (see dtar_rt_advance) */
@@ -164,6 +169,13 @@ int dtar_outcome_count(void);
 int dtar_simulate(dtar_workspace* ws, const dtar_options* opt, int phase,
                         const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
                         int max_events, const casadi_real* J0, int ns, casadi_real* J_out);
+/* dtar_simulate that also samples the trajectory: every phase run is one segment, its rows
+ * (NX_MAX + 3 values: segment, phase, t, x) are the phase start, per_step - 1 dense-output points
+ * inside every accepted step, every step end and the event. Rows past max_rows are counted in
+ * *n_rows but not written. */
+int dtar_simulate_record(dtar_workspace* ws, const dtar_options* opt, int phase,
+                               const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
+                               int max_events, int per_step, casadi_real* rows, long max_rows, long* n_rec);
 
 /* the i-th logged event of the last call: t_work = {t, work}, ids = {guard, phase, next_phase, outcome};
  * returns 0, or -1 when i is not logged */

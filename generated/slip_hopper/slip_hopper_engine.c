@@ -492,6 +492,34 @@ static void entry_guards(slip_hopper_workspace* ws, const phase_info* ph, const 
     }
 }
 
+/* one trajectory sample (segment, phase, t, x) when recording */
+static void record(slip_hopper_workspace* ws, const phase_info* ph, casadi_real t, const casadi_real* x) {
+    if (ws->rec != NULL) {
+        if (ws->rec_n < ws->rec_max) {
+            casadi_real* row = ws->rec + ws->rec_n * (SLIP_HOPPER_NX_MAX + 3);
+            int i;
+            row[0] = (casadi_real)ws->rec_segment;
+            row[1] = (casadi_real)(ph - PHASES);
+            row[2] = ws->rec_t0 + t;
+            for (i = 0; i < SLIP_HOPPER_NX_MAX; i++) row[3 + i] = i < ph->nx ? x[i] : 0;
+        }
+        ws->rec_n++;
+    }
+}
+
+/* dense-output samples inside the accepted step [t, t + h], before theta_end */
+static void record_inside(slip_hopper_workspace* ws, const phase_info* ph, casadi_real t, casadi_real h,
+                          casadi_real theta_end) {
+    int k;
+    if (ws->rec == NULL || ws->rec_per_step < 2) return;
+    for (k = 1; k < ws->rec_per_step; k++) {
+        casadi_real th = (casadi_real)k / (casadi_real)ws->rec_per_step;
+        if (th >= theta_end) break;
+        dense_eval(ws, ph->nxa, ws->y, th, ws->ytmp);
+        record(ws, ph, t + th * h, ws->ytmp);
+    }
+}
+
 typedef struct {
     int guard;       /* local guard index that fired, -1 none */
     int outcome;     /* COMPLETED for a guard with a reset */
@@ -510,6 +538,7 @@ static phase_end run_phase(slip_hopper_workspace* ws, const slip_hopper_options*
     r.guard = -1;
     r.outcome = SLIP_HOPPER_COMPLETED;
     r.d = 0;
+    record(ws, ph, 0, ws->y);
     entry_guards(ws, ph, ws->y, p, disarm, opt->strict_entry);
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
@@ -586,6 +615,7 @@ static phase_end run_phase(slip_hopper_workspace* ws, const slip_hopper_options*
                     which = -1;
                 }
             }
+            record_inside(ws, ph, t, h, best);
             if (best == 0) {
                 /* on the guard at the step start */
                 for (i = 0; i < n; i++) ws->ynew[i] = ws->y[i];
@@ -613,6 +643,7 @@ static phase_end run_phase(slip_hopper_workspace* ws, const slip_hopper_options*
                 if (var) var_step(ws, ph, d, p, ns);
                 best = d / h;
             }
+            record(ws, ph, t + best * h, ws->ynew);
             for (i = 0; i < n; i++) ws->y[i] = ws->ynew[i];
             r.guard = which;
             r.outcome = which >= 0 ? (GUARDS[ph->guard_ids[which]].outcome >= 0 ? GUARDS[ph->guard_ids[which]].outcome
@@ -622,6 +653,11 @@ static phase_end run_phase(slip_hopper_workspace* ws, const slip_hopper_options*
             return r;
         }
         if (var) var_step(ws, ph, h, p, ns);
+        if (ws->rec != NULL && ws->rec_per_step > 1) {
+            dense_prepare(ws, ph, ws->y, ws->ynew, h, p);
+            record_inside(ws, ph, t, h, 1);
+        }
+        record(ws, ph, t + h, ws->ynew);
         t += h;
         for (i = 0; i < n; i++) {
             ws->y[i] = ws->ynew[i];
@@ -670,9 +706,36 @@ static casadi_real wrap_period(casadi_real v) {
     return r;
 }
 
+static int simulate_impl(slip_hopper_workspace* ws, const slip_hopper_options* opt, int phase,
+                         const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
+                         int max_events, const casadi_real* J0, int ns, casadi_real* J_out);
+
 int slip_hopper_simulate(slip_hopper_workspace* ws, const slip_hopper_options* opt, int phase,
                         const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
                         int max_events, const casadi_real* J0, int ns, casadi_real* J_out) {
+    ws->rec = NULL;
+    return simulate_impl(ws, opt, phase, x0, P, n_rows, stop_guard, stops, max_events, J0, ns, J_out);
+}
+
+int slip_hopper_simulate_record(slip_hopper_workspace* ws, const slip_hopper_options* opt, int phase,
+                               const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
+                               int max_events, int per_step, casadi_real* rows, long max_rows, long* n_rec) {
+    int rc;
+    ws->rec = rows;
+    ws->rec_max = rows != NULL && max_rows > 0 ? max_rows : 0;
+    ws->rec_n = 0;
+    ws->rec_per_step = per_step;
+    ws->rec_segment = 0;
+    ws->rec_t0 = 0;
+    rc = simulate_impl(ws, opt, phase, x0, P, n_rows, stop_guard, stops, max_events, NULL, 0, NULL);
+    *n_rec = ws->rec_n;
+    ws->rec = NULL;
+    return rc;
+}
+
+static int simulate_impl(slip_hopper_workspace* ws, const slip_hopper_options* opt, int phase,
+                         const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
+                         int max_events, const casadi_real* J0, int ns, casadi_real* J_out) {
     int active_all[SLIP_HOPPER_N_GUARDS + 1], active[SLIP_HOPPER_NG_MAX];
     int i, ev, cur = phase, disarm = stop_guard, count = 0, var = J0 != NULL;
     const casadi_real* p;
@@ -703,6 +766,8 @@ int slip_hopper_simulate(slip_hopper_workspace* ws, const slip_hopper_options* o
         for (i = 0; i < ph->ng; i++) active[i] = active_all[ph->guard_ids[i]];
         for (i = 0; i < ph->nx; i++) ws->y[i] = ws->x[i];
         if (ph->has_work) ws->y[ph->nx] = 0;
+        ws->rec_t0 = t;
+        ws->rec_segment = ev;
         r = run_phase(ws, opt, ph, p, active, disarm, var, ns);
         t += r.d;
         work = ph->has_work ? ws->y[ph->nx] : 0;

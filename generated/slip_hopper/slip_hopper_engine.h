@@ -130,6 +130,11 @@ typedef struct {
     int n_events;
     slip_hopper_event events[SLIP_HOPPER_EVENT_LOG];
     long n_steps, n_rejected, n_rhs;
+    /* trajectory samples of slip_hopper_simulate_record (NULL otherwise) */
+    casadi_real* rec;
+    long rec_max, rec_n;
+    int rec_per_step, rec_segment;
+    casadi_real rec_t0;
 } slip_hopper_workspace;
 
 /* the real-time stepper's state (see slip_hopper_rt_advance) */
@@ -170,6 +175,13 @@ int slip_hopper_outcome_count(void);
 int slip_hopper_simulate(slip_hopper_workspace* ws, const slip_hopper_options* opt, int phase,
                         const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
                         int max_events, const casadi_real* J0, int ns, casadi_real* J_out);
+/* slip_hopper_simulate that also samples the trajectory: every phase run is one segment, its rows
+ * (NX_MAX + 3 values: segment, phase, t, x) are the phase start, per_step - 1 dense-output points
+ * inside every accepted step, every step end and the event. Rows past max_rows are counted in
+ * *n_rows but not written. */
+int slip_hopper_simulate_record(slip_hopper_workspace* ws, const slip_hopper_options* opt, int phase,
+                               const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
+                               int max_events, int per_step, casadi_real* rows, long max_rows, long* n_rec);
 
 /* The Poincare map of `section` iterated `leaps` times from section point s: p_start embeds s
  * (section_<s>_to_state), then leap i uses row min(i, n_rows - 1) of P. s_out gets the image
