@@ -70,6 +70,7 @@ def _golden_maps(m: Model, p, notes):
         if pts:
             pts.append((pts[0][0], 3, f"section {sname}: three leaps"))
         box = m.functions.get(f"section_{sname}_search_box")
+        off = []
         if box is not None:
             lo, hi = (np.array(v).ravel() for v in box(p))
             mid, half = (lo + hi) / 2, (hi - lo)
@@ -81,10 +82,18 @@ def _golden_maps(m: Model, p, notes):
                 try:
                     r = poincare_map(m, sec, s, p, engine="casadi")
                 except ModelError:
+                    # no state on the section there (e.g. the SLIP apex above its energy level)
+                    if "invalid_input" not in seen:
+                        seen.add("invalid_input")
+                        off.append((s, f"section {sname}: a point off the section"))
                     continue
                 if not r.ok and r.outcome not in seen and len(seen) < 2:
                     seen.add(r.outcome)
                     pts.append((s, 1, f"section {sname}: ends as {r.outcome}"))
+        for s, note in off:
+            maps.append({"section": si, "leaps": 1, "outcome": "invalid_input", "s": s, "p": p, "note": note,
+                         "fixed": False, "image": np.zeros(ns), "event_t": [], "has_monodromy": 0,
+                         "monodromy": np.zeros(ns * ns), "sname": sname})
         for s, leaps, note in pts:
             r = poincare_map(m, sec, s, p, leaps=leaps, engine="casadi")
             g = {"section": si, "leaps": leaps, "outcome": r.outcome, "s": s, "p": p, "note": note,
