@@ -40,7 +40,8 @@ def outcomes():
     from climb.planner.hybrid import SIMULATOR_OUTCOMES
     from climb.planner.model import GENERATED, available_models
     out = {k: [("simulator", v)] for k, v in SIMULATOR_OUTCOMES.items()}
-    out.setdefault("invalid_input", []).append(("batch_map", "a section point or parameter row is not finite"))
+    out.setdefault("invalid_input", []).append(("batch_map", "a section point or parameter row is not finite, "
+                                                "or the point has no state on the section"))
     for model in available_models():
         desc = json.loads((GENERATED / model / "model.json").read_text())
         for gname, gd in desc["guards"].items():

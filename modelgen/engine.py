@@ -22,8 +22,8 @@ from .emit import _TEMPLATES as TEMPLATES, mark_unused_parameters
 ENGINE_VERSION = "1"
 
 # outcomes every engine has besides the model's own (guard outcomes, at-entry outcomes, timeouts)
-GENERIC_OUTCOMES = ["left_friction_cone", "integration_failed", "section_not_reached", "too_many_events",
-                    "invalid_input", "grazing_event"]
+GENERIC_OUTCOMES = ["left_friction_cone", "integration_failed", "mass_matrix_not_positive_definite",
+                    "step_limit_reached", "section_not_reached", "too_many_events", "invalid_input", "grazing_event"]
 
 
 def _dense(e):
@@ -55,6 +55,7 @@ def engine_functions(name: str, funcs: dict, desc: dict) -> list:
         fa = ca.substitute(ca.vertcat(*parts), x, xa[:nx])
         add(f"{ph}_f", [xa, p], ["x", "p"], [fa], ["xdot"])
         add(f"{ph}_jac", [x, p], ["x", "p"], [ca.jacobian(rhs, x)], ["df_dx"])
+        add(f"{ph}_mass", [x, p], ["x", "p"], [funcs[f"{ph}_mass_matrix"](x, p)], ["M"])
         guards = [g for g in sorted(desc["guards"]) if desc["guards"][g]["phase"] == ph]
         gv = [funcs[f"guard_{g}"](x, p) for g in guards] or [ca.SX.zeros(1)]
         add(f"{ph}_guards", [x, p], ["x", "p"], [ca.vertcat(*gv)], ["g"])
@@ -112,6 +113,7 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
                        "has_work": has_work, "guards": gl, "ng": len(gl),
                        "has_contact": f"{ph}_contact_force" in desc["functions"],
                        "n_contact": fsize.get(f"{name}_e_{ph}_contact", 0),
+                       "nq": fsize[f"{name}_e_{ph}_mass"],
                        "clock_index": -1 if pd["clock_index"] is None else pd["clock_index"],
                        "timeout": oc(pd.get("timeout_outcome") or f"no_event_in_{ph}"),
                        "state": pd["state"]})
@@ -149,6 +151,7 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
         "ng_max": max([p["ng"] for p in ph_ctx] + [1]),
         "ns_max": max([s["ns"] for s in s_ctx] + [1]),
         "nt_max": max([p["n_contact"] for p in ph_ctx] + [2]),
+        "nq_max": max(p["nq"] for p in ph_ctx),
         "period": repr(float(clock["period"])) if clock else "0.0",
         "sz_arg": max([f.sz_arg() for f in fns] + [2]), "sz_res": max([f.sz_res() for f in fns] + [2]),
         "sz_iw": max(f.sz_iw() for f in fns) + 1, "sz_w": max(f.sz_w() for f in fns) + 1,

@@ -52,10 +52,12 @@ def _casadi_batch(model, section, S, P, leaps, strict_entry, progress):
         else:
             try:
                 r = poincare_map(model, section, S[i], P[i], leaps=leaps, sim=sim, engine="casadi")
-            except ModelError:
-                # a point with no state on the section (e.g. above the SLIP's energy level):
-                # the same outcome as the compiled engine's
-                outcomes.append("invalid_input")
+            except ModelError as exc:
+                # the same outcomes as the compiled engine's: a start where the mass matrix is not
+                # positive definite, or a point with no state on the section (e.g. above the
+                # SLIP's energy level)
+                outcomes.append("mass_matrix_not_positive_definite" if str(exc).startswith("mass matrix")
+                                else "invalid_input")
             else:
                 outcomes.append(r.outcome)
                 if r.ok:

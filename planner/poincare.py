@@ -18,7 +18,7 @@ import numpy as np
 from scipy import optimize
 
 from .hybrid import Event, Segment, Simulator, Trajectory
-from .integrate import check_mass_matrix, phase_flow
+from .integrate import check_mass_matrix, mass_matrix_problem, phase_flow
 from .model import Model, ModelError
 from .progress import Progress
 
@@ -134,6 +134,8 @@ def poincare_map(model, section: Section, s, p, leaps=1, controls=None, sim=None
 def _compiled(model, sim=None, engine="auto"):
     if engine == "casadi" or (sim is not None and sim.method != "rk"):
         return None
+    if getattr(model, "step_refinement", 1) != 1:
+        return None     # a refined fixed-step flow was asked for (planner.accuracy): the CasADi path
     from .batch import compiled_engine
     return compiled_engine(model)
 
@@ -201,6 +203,9 @@ def _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_en
         message = ""
     elif outcome == "section_not_reached":
         message = f"guard {section.guard} was not reached in {20 * max(leaps, 1) + 20} events"
+    elif outcome == "mass_matrix_not_positive_definite" and events:
+        message = (mass_matrix_problem(model, events[-1].phase, events[-1].x_minus, events[-1].p)
+                   or Simulator._outcome_message(outcome, events[-1].phase, t_end))
     else:
         message = Simulator._outcome_message(outcome, events[-1].phase if events else section.phase, t_end)
     tr = CompiledTrajectory(events, outcome, message, t_end)

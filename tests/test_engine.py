@@ -265,17 +265,21 @@ def test_dtar_flow_matches_scipy_over_its_timeout():
     assert np.max(np.abs(ref.y[:, -1] - x)) < 1e-8 * max(1.0, np.max(np.abs(x)))
 
 
-def test_singular_mass_matrix_is_invalid_input_in_both_engines():
-    """Zero masses and inertias: the CasADi path refuses the state (singular mass matrix), the
-    compiled one finds the right-hand side undefined; batch_map names both invalid_input."""
+def test_mass_matrix_not_positive_definite_in_both_engines():
+    """Zero masses and inertias (singular), a negative inertia (indefinite): both engines name the
+    outcome of planner.integrate.mass_matrix_problem; a positive definite one completes."""
     from climb.planner.batch import batch_map
-    m, p, sec, s, _x = gait("dsac")
-    p0 = p.copy()
+    from climb.planner.integrate import mass_matrix_problem
+    m, p, sec, s, x0 = gait("dsac")
+    singular, indefinite = p.copy(), p.copy()
     for name in ("m1", "m2", "I1", "I2"):
-        p0[m.param_index(name)] = 0.0
+        singular[m.param_index(name)] = 0.0
+    indefinite[m.param_index("I2")] = -1.0
+    assert "singular" in mass_matrix_problem(m, "flight", x0, singular)
+    assert "indefinite" in mass_matrix_problem(m, "flight", x0, indefinite)
     for eng in ("compiled", "casadi"):
-        r = batch_map(m, "release", [s, s], [p, p0], engine=eng)
-        assert r.outcomes == ["completed", "invalid_input"], (eng, r.outcomes)
+        r = batch_map(m, "release", [s, s, s], [p, singular, indefinite], engine=eng)
+        assert r.outcomes == ["completed"] + ["mass_matrix_not_positive_definite"] * 2, (eng, r.outcomes)
 
 
 def test_batch_threads_and_per_point_parameters():

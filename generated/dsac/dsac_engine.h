@@ -30,7 +30,7 @@ extern "C" {
 #define DSAC_N_PHASES 2
 #define DSAC_N_GUARDS 4
 #define DSAC_N_SECTIONS 2
-#define DSAC_N_OUTCOMES 11
+#define DSAC_N_OUTCOMES 13
 #define DSAC_SZ_ARG 2
 #define DSAC_SZ_RES 2
 #define DSAC_SZ_IW 1
@@ -74,10 +74,12 @@ enum dsac_outcome {
     DSAC_ZERO_LENGTH_STANCE = 4,
     DSAC_LEFT_FRICTION_CONE = 5,
     DSAC_INTEGRATION_FAILED = 6,
-    DSAC_SECTION_NOT_REACHED = 7,
-    DSAC_TOO_MANY_EVENTS = 8,
-    DSAC_INVALID_INPUT = 9,
-    DSAC_GRAZING_EVENT = 10
+    DSAC_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 7,
+    DSAC_STEP_LIMIT_REACHED = 8,
+    DSAC_SECTION_NOT_REACHED = 9,
+    DSAC_TOO_MANY_EVENTS = 10,
+    DSAC_INVALID_INPUT = 11,
+    DSAC_GRAZING_EVENT = 12
 };
 
 enum dsac_section {
@@ -90,7 +92,7 @@ typedef struct {
     casadi_real atol;        /* absolute tolerance */
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
-    long max_steps;          /* accepted + rejected steps per phase before integration_failed */
+    long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
 } dsac_options;
 
 typedef struct {
@@ -125,6 +127,7 @@ typedef struct {
     casadi_real jac[DSAC_NX_MAX * DSAC_NX_MAX];
     casadi_real jac2[DSAC_NX_MAX * DSAC_NX_MAX];
     casadi_real dg[DSAC_NX_MAX];
+    casadi_real mass[3 * 3];
     /* state after the last call */
     int phase;
     casadi_real t;

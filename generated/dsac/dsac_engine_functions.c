@@ -47,6 +47,8 @@ extern "C" {
 #define casadi_f22 CASADI_PREFIX(f22)
 #define casadi_f23 CASADI_PREFIX(f23)
 #define casadi_f24 CASADI_PREFIX(f24)
+#define casadi_f25 CASADI_PREFIX(f25)
+#define casadi_f26 CASADI_PREFIX(f26)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -57,6 +59,7 @@ extern "C" {
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
+#define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -88,13 +91,14 @@ static const casadi_int casadi_s0[3] = {8, 1, 1};
 static const casadi_int casadi_s1[3] = {11, 1, 1};
 static const casadi_int casadi_s2[3] = {7, 1, 1};
 static const casadi_int casadi_s3[3] = {7, 7, 1};
-static const casadi_int casadi_s4[3] = {2, 1, 1};
-static const casadi_int casadi_s5[3] = {1, 7, 1};
-static const casadi_int casadi_s6[3] = {3, 1, 1};
-static const casadi_int casadi_s7[3] = {7, 3, 1};
-static const casadi_int casadi_s8[3] = {3, 7, 1};
-static const casadi_int casadi_s9[3] = {7, 2, 1};
-static const casadi_int casadi_s10[3] = {2, 7, 1};
+static const casadi_int casadi_s4[3] = {3, 3, 1};
+static const casadi_int casadi_s5[3] = {2, 1, 1};
+static const casadi_int casadi_s6[3] = {1, 7, 1};
+static const casadi_int casadi_s7[3] = {3, 1, 1};
+static const casadi_int casadi_s8[3] = {7, 3, 1};
+static const casadi_int casadi_s9[3] = {3, 7, 1};
+static const casadi_int casadi_s10[3] = {7, 2, 1};
+static const casadi_int casadi_s11[3] = {2, 7, 1};
 
 /* dsac_e_flight_f:(x[8],p[11])->(xdot[8]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -993,8 +997,163 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_jac_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_flight_guards:(x[7],p[11])->(g[2]) */
+/* dsac_e_flight_mass:(x[7],p[11])->(M[3x3]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00+a01);
+  if (res[0]!=0) res[0][0]=a02;
+  a03=0.;
+  if (res[0]!=0) res[0][1]=a03;
+  a04=arg[1]? arg[1][3] : 0;
+  a05=(a04*a00);
+  a06=arg[0]? arg[0][2] : 0;
+  a07=cos(a06);
+  a08=(a05*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a09*a01);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a12=sin(a12);
+  a11=(a11*a12);
+  a12=(a06+a11);
+  a13=cos(a12);
+  a13=(a10*a13);
+  a08=(a08-a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a13*a01);
+  a07=(a14*a07);
+  a08=(a08+a07);
+  if (res[0]!=0) res[0][2]=a08;
+  if (res[0]!=0) res[0][3]=a03;
+  if (res[0]!=0) res[0][4]=a02;
+  a06=sin(a06);
+  a05=(a05*a06);
+  a12=sin(a12);
+  a10=(a10*a12);
+  a05=(a05-a10);
+  a14=(a14*a06);
+  a05=(a05+a14);
+  if (res[0]!=0) res[0][5]=a05;
+  if (res[0]!=0) res[0][6]=a08;
+  if (res[0]!=0) res[0][7]=a05;
+  a05=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a05=(a05+a08);
+  a04=casadi_sq(a04);
+  a04=(a04*a00);
+  a05=(a05+a04);
+  a04=casadi_sq(a09);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=casadi_sq(a13);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=-2.;
+  a04=(a04*a09);
+  a04=(a04*a13);
+  a04=(a04*a01);
+  a11=cos(a11);
+  a04=(a04*a11);
+  a05=(a05+a04);
+  if (res[0]!=0) res[0][8]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_mass_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_mass_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_mass_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_mass_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_mass_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_mass_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_mass_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_mass_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_mass_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_mass_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_mass_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_mass_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_mass_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_mass_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_flight_guards:(x[7],p[11])->(g[2]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1010,7 +1169,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_guards_alloc_mem(void) {
@@ -1075,7 +1234,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_guards_sparsity_in(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1097,7 +1256,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_guards_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* dsac_e_flight_fg:(x[8],p[11])->(xdot[8],g[2]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1333,7 +1492,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_alloc_mem(void) {
@@ -1400,7 +1559,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_fg_sparsity_in(casadi_int i
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_fg_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s4;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -1422,7 +1581,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* dsac_e_flight_times:(p[11])->(ts_tmax[2]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1437,7 +1596,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_times_alloc_mem(void) {
@@ -1500,7 +1659,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_times_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1522,7 +1681,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_times_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dsac_e_stance_f:(x[8],p[11])->(xdot[8]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1647,7 +1806,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_f_alloc_mem(void) {
@@ -1734,7 +1893,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_f_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* dsac_e_stance_jac:(x[7],p[11])->(df_dx[7x7]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1926,7 +2085,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_alloc_mem(void) {
@@ -2012,8 +2171,163 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
+/* dsac_e_stance_mass:(x[7],p[11])->(M[3x3]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00+a01);
+  if (res[0]!=0) res[0][0]=a02;
+  a03=0.;
+  if (res[0]!=0) res[0][1]=a03;
+  a04=arg[1]? arg[1][3] : 0;
+  a05=(a04*a00);
+  a06=arg[0]? arg[0][2] : 0;
+  a07=cos(a06);
+  a08=(a05*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a09*a01);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a12=sin(a12);
+  a11=(a11*a12);
+  a12=(a06+a11);
+  a13=cos(a12);
+  a13=(a10*a13);
+  a08=(a08-a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a13*a01);
+  a07=(a14*a07);
+  a08=(a08+a07);
+  if (res[0]!=0) res[0][2]=a08;
+  if (res[0]!=0) res[0][3]=a03;
+  if (res[0]!=0) res[0][4]=a02;
+  a06=sin(a06);
+  a05=(a05*a06);
+  a12=sin(a12);
+  a10=(a10*a12);
+  a05=(a05-a10);
+  a14=(a14*a06);
+  a05=(a05+a14);
+  if (res[0]!=0) res[0][5]=a05;
+  if (res[0]!=0) res[0][6]=a08;
+  if (res[0]!=0) res[0][7]=a05;
+  a05=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a05=(a05+a08);
+  a04=casadi_sq(a04);
+  a04=(a04*a00);
+  a05=(a05+a04);
+  a04=casadi_sq(a09);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=casadi_sq(a13);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=-2.;
+  a04=(a04*a09);
+  a04=(a04*a13);
+  a04=(a04*a01);
+  a11=cos(a11);
+  a04=(a04*a11);
+  a05=(a05+a04);
+  if (res[0]!=0) res[0][8]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_mass_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_mass_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_mass_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_mass_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_mass_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_mass_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_mass_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_mass_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_mass_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_mass_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_mass_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* dsac_e_stance_guards:(x[7],p[11])->(g[2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2148,7 +2462,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_alloc_mem(void) {
@@ -2213,7 +2527,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_guards_sparsity_in(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -2235,7 +2549,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* dsac_e_stance_fg:(x[8],p[11])->(xdot[8],g[2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2399,7 +2713,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_alloc_mem(void) {
@@ -2466,7 +2780,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_fg_sparsity_in(casadi_int i
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s4;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -2488,7 +2802,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* dsac_e_stance_times:(p[11])->(ts_tmax[2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2503,7 +2817,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_times_alloc_mem(void) {
@@ -2566,7 +2880,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_times_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -2588,7 +2902,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_times_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dsac_e_stance_contact:(x[7],p[11])->(nt[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2752,7 +3066,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_alloc_mem(void) {
@@ -2817,7 +3131,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_contact_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_contact_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -2839,7 +3153,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dsac_e_guard_fall_back_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2858,7 +3172,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_alloc_mem(void) {
@@ -2923,7 +3237,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_fall_back_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -2945,7 +3259,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_e_guard_impact_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2964,7 +3278,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_alloc_mem(void) {
@@ -3029,7 +3343,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_jac_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -3051,7 +3365,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_reset_impact:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3147,7 +3461,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_alloc_mem(void) {
@@ -3234,7 +3548,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dsac_e_reset_impact_jac:(x[7],p[11])->(dR_dx[7x7]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3420,7 +3734,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_alloc_mem(void) {
@@ -3507,7 +3821,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_guard_motor_phase_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3526,7 +3840,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_alloc_mem(void) {
@@ -3591,7 +3905,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_jac_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -3613,7 +3927,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_work_bytes(casadi_int *sz_
 }
 
 /* dsac_e_reset_motor_phase:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3636,7 +3950,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_alloc_mem(void) {
@@ -3723,7 +4037,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_reset_motor_phase_jac:(x[7],p[11])->(dR_dx[7x7]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3784,7 +4098,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_alloc_mem(void) {
@@ -3871,7 +4185,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_work_bytes(casadi_int *sz_
 }
 
 /* dsac_e_guard_release_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4071,7 +4385,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_alloc_mem(void) {
@@ -4136,7 +4450,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_jac_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -4158,7 +4472,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_reset_release:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4181,7 +4495,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_alloc_mem(void) {
@@ -4268,7 +4582,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* dsac_e_reset_release_jac:(x[7],p[11])->(dR_dx[7x7]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -4329,7 +4643,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_alloc_mem(void) {
@@ -4416,7 +4730,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_section_release_to:(s[3],p[11])->(x[7],dx_ds[7x3]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4460,7 +4774,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_alloc_mem(void) {
@@ -4518,7 +4832,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_section_release_to_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -4527,7 +4841,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_to_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_to_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -4549,7 +4863,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_work_bytes(casadi_int *sz_arg
 }
 
 /* dsac_e_section_release_from:(x[7],p[11])->(s[3],ds_dx[3x7]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4587,7 +4901,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_alloc_mem(void) {
@@ -4653,8 +4967,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_from_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s8;
+    case 0: return casadi_s7;
+    case 1: return casadi_s9;
     default: return 0;
   }
 }
@@ -4676,7 +4990,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_e_section_phase_to:(s[2],p[11])->(x[7],dx_ds[7x2]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4713,7 +5027,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_alloc_mem(void) {
@@ -4771,7 +5085,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_section_phase_to_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -4780,7 +5094,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_to_sparsity_in(casad
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_to_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
-    case 1: return casadi_s9;
+    case 1: return casadi_s10;
     default: return 0;
   }
 }
@@ -4802,7 +5116,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_section_phase_from:(x[7],p[11])->(s[2],ds_dx[2x7]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4831,7 +5145,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from_alloc_mem(void) {
@@ -4897,8 +5211,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_from_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s10;
+    case 0: return casadi_s5;
+    case 1: return casadi_s11;
     default: return 0;
   }
 }

@@ -59,6 +59,27 @@ int dsac_e_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define dsac_e_flight_jac_SZ_RES 1
 #define dsac_e_flight_jac_SZ_IW 0
 #define dsac_e_flight_jac_SZ_W 0
+int dsac_e_flight_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_flight_mass_alloc_mem(void);
+int dsac_e_flight_mass_init_mem(int mem);
+void dsac_e_flight_mass_free_mem(int mem);
+int dsac_e_flight_mass_checkout(void);
+void dsac_e_flight_mass_release(int mem);
+void dsac_e_flight_mass_incref(void);
+void dsac_e_flight_mass_decref(void);
+casadi_int dsac_e_flight_mass_n_in(void);
+casadi_int dsac_e_flight_mass_n_out(void);
+casadi_real dsac_e_flight_mass_default_in(casadi_int i);
+const char* dsac_e_flight_mass_name_in(casadi_int i);
+const char* dsac_e_flight_mass_name_out(casadi_int i);
+const casadi_int* dsac_e_flight_mass_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_flight_mass_sparsity_out(casadi_int i);
+int dsac_e_flight_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_flight_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_flight_mass_SZ_ARG 2
+#define dsac_e_flight_mass_SZ_RES 1
+#define dsac_e_flight_mass_SZ_IW 0
+#define dsac_e_flight_mass_SZ_W 0
 int dsac_e_flight_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_flight_guards_alloc_mem(void);
 int dsac_e_flight_guards_init_mem(int mem);
@@ -164,6 +185,27 @@ int dsac_e_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define dsac_e_stance_jac_SZ_RES 1
 #define dsac_e_stance_jac_SZ_IW 0
 #define dsac_e_stance_jac_SZ_W 0
+int dsac_e_stance_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_stance_mass_alloc_mem(void);
+int dsac_e_stance_mass_init_mem(int mem);
+void dsac_e_stance_mass_free_mem(int mem);
+int dsac_e_stance_mass_checkout(void);
+void dsac_e_stance_mass_release(int mem);
+void dsac_e_stance_mass_incref(void);
+void dsac_e_stance_mass_decref(void);
+casadi_int dsac_e_stance_mass_n_in(void);
+casadi_int dsac_e_stance_mass_n_out(void);
+casadi_real dsac_e_stance_mass_default_in(casadi_int i);
+const char* dsac_e_stance_mass_name_in(casadi_int i);
+const char* dsac_e_stance_mass_name_out(casadi_int i);
+const casadi_int* dsac_e_stance_mass_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_stance_mass_sparsity_out(casadi_int i);
+int dsac_e_stance_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_stance_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_stance_mass_SZ_ARG 2
+#define dsac_e_stance_mass_SZ_RES 1
+#define dsac_e_stance_mass_SZ_IW 0
+#define dsac_e_stance_mass_SZ_W 0
 int dsac_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_stance_guards_alloc_mem(void);
 int dsac_e_stance_guards_init_mem(int mem);

@@ -30,7 +30,7 @@ extern "C" {
 #define DTAR_N_PHASES 1
 #define DTAR_N_GUARDS 0
 #define DTAR_N_SECTIONS 0
-#define DTAR_N_OUTCOMES 8
+#define DTAR_N_OUTCOMES 10
 #define DTAR_SZ_ARG 2
 #define DTAR_SZ_RES 2
 #define DTAR_SZ_IW 1
@@ -69,10 +69,12 @@ enum dtar_outcome {
     DTAR_NO_EVENT_IN_ROTATION = 1,
     DTAR_LEFT_FRICTION_CONE = 2,
     DTAR_INTEGRATION_FAILED = 3,
-    DTAR_SECTION_NOT_REACHED = 4,
-    DTAR_TOO_MANY_EVENTS = 5,
-    DTAR_INVALID_INPUT = 6,
-    DTAR_GRAZING_EVENT = 7
+    DTAR_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 4,
+    DTAR_STEP_LIMIT_REACHED = 5,
+    DTAR_SECTION_NOT_REACHED = 6,
+    DTAR_TOO_MANY_EVENTS = 7,
+    DTAR_INVALID_INPUT = 8,
+    DTAR_GRAZING_EVENT = 9
 };
 
 enum dtar_section {
@@ -84,7 +86,7 @@ typedef struct {
     casadi_real atol;        /* absolute tolerance */
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
-    long max_steps;          /* accepted + rejected steps per phase before integration_failed */
+    long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
 } dtar_options;
 
 typedef struct {
@@ -119,6 +121,7 @@ typedef struct {
     casadi_real jac[DTAR_NX_MAX * DTAR_NX_MAX];
     casadi_real jac2[DTAR_NX_MAX * DTAR_NX_MAX];
     casadi_real dg[DTAR_NX_MAX];
+    casadi_real mass[1 * 1];
     /* state after the last call */
     int phase;
     casadi_real t;

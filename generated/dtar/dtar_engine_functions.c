@@ -34,6 +34,7 @@ extern "C" {
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
+#define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
@@ -304,8 +305,111 @@ CASADI_SYMBOL_EXPORT int dtar_e_rotation_jac_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dtar_e_rotation_guards:(x[2],p[13])->(g) */
+/* dtar_e_rotation_mass:(x[2],p[13])->(M) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][11] : 0;
+  a1=arg[1]? arg[1][9] : 0;
+  a1=casadi_sq(a1);
+  a2=arg[1]? arg[1][6] : 0;
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_mass_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_mass_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_e_rotation_mass_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_mass_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_e_rotation_mass_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_e_rotation_mass_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dtar_e_rotation_mass_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dtar_e_rotation_mass_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dtar_e_rotation_mass_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dtar_e_rotation_mass_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_mass_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_mass_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_mass_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_mass_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dtar_e_rotation_guards:(x[2],p[13])->(g) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -317,7 +421,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_guards_alloc_mem(void) {
@@ -404,7 +508,7 @@ CASADI_SYMBOL_EXPORT int dtar_e_rotation_guards_work_bytes(casadi_int *sz_arg, c
 }
 
 /* dtar_e_rotation_fg:(x[2],p[13])->(xdot[2],g) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -443,7 +547,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_fg_alloc_mem(void) {
@@ -532,7 +636,7 @@ CASADI_SYMBOL_EXPORT int dtar_e_rotation_fg_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dtar_e_rotation_times:(p[13])->(ts_tmax[2]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -547,7 +651,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_times_alloc_mem(void) {

@@ -59,6 +59,27 @@ int dtar_e_rotation_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define dtar_e_rotation_jac_SZ_RES 1
 #define dtar_e_rotation_jac_SZ_IW 0
 #define dtar_e_rotation_jac_SZ_W 0
+int dtar_e_rotation_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dtar_e_rotation_mass_alloc_mem(void);
+int dtar_e_rotation_mass_init_mem(int mem);
+void dtar_e_rotation_mass_free_mem(int mem);
+int dtar_e_rotation_mass_checkout(void);
+void dtar_e_rotation_mass_release(int mem);
+void dtar_e_rotation_mass_incref(void);
+void dtar_e_rotation_mass_decref(void);
+casadi_int dtar_e_rotation_mass_n_in(void);
+casadi_int dtar_e_rotation_mass_n_out(void);
+casadi_real dtar_e_rotation_mass_default_in(casadi_int i);
+const char* dtar_e_rotation_mass_name_in(casadi_int i);
+const char* dtar_e_rotation_mass_name_out(casadi_int i);
+const casadi_int* dtar_e_rotation_mass_sparsity_in(casadi_int i);
+const casadi_int* dtar_e_rotation_mass_sparsity_out(casadi_int i);
+int dtar_e_rotation_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dtar_e_rotation_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dtar_e_rotation_mass_SZ_ARG 2
+#define dtar_e_rotation_mass_SZ_RES 1
+#define dtar_e_rotation_mass_SZ_IW 0
+#define dtar_e_rotation_mass_SZ_W 0
 int dtar_e_rotation_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dtar_e_rotation_guards_alloc_mem(void);
 int dtar_e_rotation_guards_init_mem(int mem);

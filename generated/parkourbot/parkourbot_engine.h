@@ -30,7 +30,7 @@ extern "C" {
 #define PARKOURBOT_N_PHASES 2
 #define PARKOURBOT_N_GUARDS 4
 #define PARKOURBOT_N_SECTIONS 1
-#define PARKOURBOT_N_OUTCOMES 11
+#define PARKOURBOT_N_OUTCOMES 13
 #define PARKOURBOT_SZ_ARG 2
 #define PARKOURBOT_SZ_RES 2
 #define PARKOURBOT_SZ_IW 1
@@ -72,10 +72,12 @@ enum parkourbot_outcome {
     PARKOURBOT_FELL_BACK_TO_TAKEOFF_WALL = 4,
     PARKOURBOT_LEFT_FRICTION_CONE = 5,
     PARKOURBOT_INTEGRATION_FAILED = 6,
-    PARKOURBOT_SECTION_NOT_REACHED = 7,
-    PARKOURBOT_TOO_MANY_EVENTS = 8,
-    PARKOURBOT_INVALID_INPUT = 9,
-    PARKOURBOT_GRAZING_EVENT = 10
+    PARKOURBOT_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 7,
+    PARKOURBOT_STEP_LIMIT_REACHED = 8,
+    PARKOURBOT_SECTION_NOT_REACHED = 9,
+    PARKOURBOT_TOO_MANY_EVENTS = 10,
+    PARKOURBOT_INVALID_INPUT = 11,
+    PARKOURBOT_GRAZING_EVENT = 12
 };
 
 enum parkourbot_section {
@@ -87,7 +89,7 @@ typedef struct {
     casadi_real atol;        /* absolute tolerance */
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
-    long max_steps;          /* accepted + rejected steps per phase before integration_failed */
+    long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
 } parkourbot_options;
 
 typedef struct {
@@ -122,6 +124,7 @@ typedef struct {
     casadi_real jac[PARKOURBOT_NX_MAX * PARKOURBOT_NX_MAX];
     casadi_real jac2[PARKOURBOT_NX_MAX * PARKOURBOT_NX_MAX];
     casadi_real dg[PARKOURBOT_NX_MAX];
+    casadi_real mass[2 * 2];
     /* state after the last call */
     int phase;
     casadi_real t;

@@ -43,6 +43,8 @@ extern "C" {
 #define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
+#define casadi_f21 CASADI_PREFIX(f21)
+#define casadi_f22 CASADI_PREFIX(f22)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -54,6 +56,7 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
+#define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -84,15 +87,16 @@ casadi_real casadi_sq(casadi_real x) { return x*x;}
 static const casadi_int casadi_s0[3] = {4, 1, 1};
 static const casadi_int casadi_s1[3] = {9, 1, 1};
 static const casadi_int casadi_s2[3] = {4, 4, 1};
-static const casadi_int casadi_s3[3] = {2, 1, 1};
-static const casadi_int casadi_s4[3] = {6, 1, 1};
-static const casadi_int casadi_s5[3] = {6, 6, 1};
-static const casadi_int casadi_s6[3] = {1, 6, 1};
-static const casadi_int casadi_s7[3] = {1, 4, 1};
-static const casadi_int casadi_s8[3] = {4, 6, 1};
-static const casadi_int casadi_s9[3] = {6, 4, 1};
-static const casadi_int casadi_s10[3] = {6, 2, 1};
-static const casadi_int casadi_s11[3] = {2, 6, 1};
+static const casadi_int casadi_s3[3] = {2, 2, 1};
+static const casadi_int casadi_s4[3] = {2, 1, 1};
+static const casadi_int casadi_s5[3] = {6, 1, 1};
+static const casadi_int casadi_s6[3] = {6, 6, 1};
+static const casadi_int casadi_s7[3] = {1, 6, 1};
+static const casadi_int casadi_s8[3] = {1, 4, 1};
+static const casadi_int casadi_s9[3] = {4, 6, 1};
+static const casadi_int casadi_s10[3] = {6, 4, 1};
+static const casadi_int casadi_s11[3] = {6, 2, 1};
+static const casadi_int casadi_s12[3] = {2, 6, 1};
 
 /* parkourbot_e_flight_f:(x[4],p[9])->(xdot[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -314,8 +318,110 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_flight_guards:(x[4],p[9])->(g[2]) */
+/* parkourbot_e_flight_mass:(x[4],p[9])->(M[2x2]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=0.;
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_mass_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_mass_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_mass_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_mass_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_flight_mass_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_flight_mass_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_flight_mass_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_mass_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_mass_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_mass_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_mass_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_flight_guards:(x[4],p[9])->(g[2]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -340,7 +446,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards_alloc_mem(void) {
@@ -405,7 +511,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_guards_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -427,7 +533,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards_work_bytes(casadi_int *sz_ar
 }
 
 /* parkourbot_e_flight_fg:(x[4],p[9])->(xdot[4],g[2]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -461,7 +567,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_alloc_mem(void) {
@@ -528,7 +634,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_fg_sparsity_in(casadi
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_fg_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s3;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -550,7 +656,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_work_bytes(casadi_int *sz_arg, c
 }
 
 /* parkourbot_e_flight_times:(p[9])->(ts_tmax[2]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -567,7 +673,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_alloc_mem(void) {
@@ -630,7 +736,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_times_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -652,7 +758,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_work_bytes(casadi_int *sz_arg
 }
 
 /* parkourbot_e_stance_f:(x[6],p[9])->(xdot[6]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -708,7 +814,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_alloc_mem(void) {
@@ -765,7 +871,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -773,7 +879,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_f_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -795,7 +901,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* parkourbot_e_stance_jac:(x[6],p[9])->(df_dx[6x6]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -901,7 +1007,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_alloc_mem(void) {
@@ -958,7 +1064,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_jac_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -966,7 +1072,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_jac_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -987,8 +1093,113 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
+/* parkourbot_e_stance_mass:(x[6],p[9])->(M[2x2]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=0.;
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  a1=arg[0]? arg[0][0] : 0;
+  a1=casadi_sq(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_mass_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_mass_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_mass_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_mass_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_mass_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_mass_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_mass_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_mass_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_mass_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_mass_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_mass_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* parkourbot_e_stance_guards:(x[6],p[9])->(g[2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1005,7 +1216,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_alloc_mem(void) {
@@ -1062,7 +1273,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_guards_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1070,7 +1281,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1092,7 +1303,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_work_bytes(casadi_int *sz_ar
 }
 
 /* parkourbot_e_stance_fg:(x[6],p[9])->(xdot[6],g[2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1154,7 +1365,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_alloc_mem(void) {
@@ -1212,7 +1423,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_fg_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1220,8 +1431,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s3;
+    case 0: return casadi_s5;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -1243,7 +1454,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_work_bytes(casadi_int *sz_arg, c
 }
 
 /* parkourbot_e_stance_times:(p[9])->(ts_tmax[2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1264,7 +1475,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_alloc_mem(void) {
@@ -1327,7 +1538,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_times_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1349,7 +1560,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_work_bytes(casadi_int *sz_arg
 }
 
 /* parkourbot_e_stance_contact:(x[6],p[9])->(nt[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1389,7 +1600,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_alloc_mem(void) {
@@ -1446,7 +1657,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_contact_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_contact_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1454,7 +1665,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_contact_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_contact_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1476,7 +1687,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_work_bytes(casadi_int *sz_a
 }
 
 /* parkourbot_e_guard_collapse_jac:(x[6],p[9])->(dg_dx[1x6]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1494,7 +1705,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_alloc_mem(void) {
@@ -1551,7 +1762,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_collapse_jac_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1559,7 +1770,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1581,7 +1792,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_work_bytes(casadi_int *
 }
 
 /* parkourbot_e_guard_fall_back_jac:(x[4],p[9])->(dg_dx[1x4]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1597,7 +1808,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_alloc_mem(void) {
@@ -1662,7 +1873,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1684,7 +1895,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_work_bytes(casadi_int 
 }
 
 /* parkourbot_e_guard_liftoff_jac:(x[6],p[9])->(dg_dx[1x6]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1702,7 +1913,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_alloc_mem(void) {
@@ -1759,7 +1970,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_jac_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1767,7 +1978,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1789,7 +2000,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_work_bytes(casadi_int *s
 }
 
 /* parkourbot_e_reset_liftoff:(x[6],p[9])->(x_plus[4]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1821,7 +2032,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_alloc_mem(void) {
@@ -1878,7 +2089,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1908,7 +2119,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_work_bytes(casadi_int *sz_ar
 }
 
 /* parkourbot_e_reset_liftoff_jac:(x[6],p[9])->(dR_dx[4x6]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1966,7 +2177,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_alloc_mem(void) {
@@ -2023,7 +2234,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_jac_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -2031,7 +2242,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2053,7 +2264,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_work_bytes(casadi_int *s
 }
 
 /* parkourbot_e_guard_touchdown_jac:(x[4],p[9])->(dg_dx[1x4]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2069,7 +2280,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_alloc_mem(void) {
@@ -2134,7 +2345,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2156,7 +2367,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_work_bytes(casadi_int 
 }
 
 /* parkourbot_e_reset_touchdown:(x[4],p[9])->(x_plus[6]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2195,7 +2406,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_alloc_mem(void) {
@@ -2260,7 +2471,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -2282,7 +2493,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_work_bytes(casadi_int *sz_
 }
 
 /* parkourbot_e_reset_touchdown_jac:(x[4],p[9])->(dR_dx[6x4]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2327,7 +2538,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_alloc_mem(void) {
@@ -2392,7 +2603,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2414,7 +2625,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_work_bytes(casadi_int 
 }
 
 /* parkourbot_e_section_touchdown_to:(s[2],p[9])->(x[6],dx_ds[6x2]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2470,7 +2681,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_alloc_mem(void) {
@@ -2528,7 +2739,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_section_touchdown_to_name_out(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -2536,8 +2747,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsit
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s10;
+    case 0: return casadi_s5;
+    case 1: return casadi_s11;
     default: return 0;
   }
 }
@@ -2559,7 +2770,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_work_bytes(casadi_int
 }
 
 /* parkourbot_e_section_touchdown_from:(x[6],p[9])->(s[2],ds_dx[2x6]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2603,7 +2814,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from_alloc_mem(void) {
@@ -2661,7 +2872,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_section_touchdown_from_name_out(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -2669,8 +2880,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_spars
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
-    case 1: return casadi_s11;
+    case 0: return casadi_s4;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }

@@ -185,19 +185,19 @@ static const casadi_real RK_D[4][16] = {
 typedef int (*fn_t)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
 
 typedef struct {
-    int nx, nxa, ng, has_work, clock_index, timeout, n_contact;
-    fn_t f, fg, jac, guards, times, contact;
+    int nx, nxa, ng, has_work, clock_index, timeout, n_contact, nq;
+    fn_t f, fg, jac, guards, times, contact, mass;
     int guard_ids[SLIP_HOPPER_NG_MAX];
 } phase_info;
 
 static const phase_info PHASES[SLIP_HOPPER_N_PHASES] = {
-    { 4, 4, 2, 0, -1, 1, 0,
+    { 4, 4, 2, 0, -1, 1, 0, 2,
       slip_hopper_e_flight_f, slip_hopper_e_flight_fg, slip_hopper_e_flight_jac, slip_hopper_e_flight_guards, slip_hopper_e_flight_times,
-      NULL,
+      NULL, slip_hopper_e_flight_mass,
       { 0, 4 } },
-    { 6, 6, 3, 0, -1, 2, 2,
+    { 6, 6, 3, 0, -1, 2, 2, 2,
       slip_hopper_e_stance_f, slip_hopper_e_stance_fg, slip_hopper_e_stance_jac, slip_hopper_e_stance_guards, slip_hopper_e_stance_times,
-      slip_hopper_e_stance_contact,
+      slip_hopper_e_stance_contact, slip_hopper_e_stance_mass,
       { 1, 2, 3 } }
 };
 
@@ -236,6 +236,8 @@ const char* const slip_hopper_outcome_names[SLIP_HOPPER_N_OUTCOMES] = {
     "fell_backwards",
     "left_friction_cone",
     "integration_failed",
+    "mass_matrix_not_positive_definite",
+    "step_limit_reached",
     "section_not_reached",
     "too_many_events",
     "invalid_input",
@@ -572,7 +574,8 @@ static phase_end run_phase(slip_hopper_workspace* ws, const slip_hopper_options*
         casadi_real err, best = -1;
         int hit = -1, fric = 0;
         if (++steps > opt->max_steps) {
-            r.outcome = SLIP_HOPPER_INTEGRATION_FAILED;
+            /* bounded work whatever the parameters (hybrid.py: MAX_STEPS_PER_PHASE) */
+            r.outcome = SLIP_HOPPER_STEP_LIMIT_REACHED;
             r.d = t;
             return r;
         }
@@ -678,6 +681,58 @@ static phase_end run_phase(slip_hopper_workspace* ws, const slip_hopper_options*
     return r;
 }
 
+/* 1 when the mass matrix of phase ph at x is symmetric positive definite by the rule of
+ * planner.integrate.mass_matrix_problem: finite, symmetric to 1e-9 of its largest entry, smallest
+ * eigenvalue above 1e-12 of the largest (eigenvalues by cyclic Jacobi rotations, n is small) */
+static int mass_positive_definite(slip_hopper_workspace* ws, const phase_info* ph, const casadi_real* x,
+                                  const casadi_real* p) {
+    casadi_real* A = ws->mass;
+    casadi_real scale = 0, lmin, lmax, tiny;
+    int n = ph->nq, i, j, k, sweep;
+    call1(ws, ph->mass, x, p, A, NULL);
+    if (!all_finite(A, n * n)) return 0;
+    for (i = 0; i < n * n; i++) scale = fabs(A[i]) > scale ? fabs(A[i]) : scale;
+    if (scale < TINY) scale = TINY;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < i; j++)
+            if (fabs(A[j * n + i] - A[i * n + j]) > (casadi_real)1e-9 * scale) return 0;
+    for (sweep = 0; sweep < 60; sweep++) {
+        casadi_real off = 0, diag = 0;
+        for (i = 0; i < n; i++)
+            for (j = 0; j < n; j++) {
+                if (i == j) diag += A[i * n + i] * A[i * n + i];
+                else off += A[j * n + i] * A[j * n + i];
+            }
+        if (off <= (casadi_real)1e-30 * diag) break;
+        for (i = 0; i < n - 1; i++)
+            for (j = i + 1; j < n; j++) {
+                casadi_real apq = A[j * n + i], theta, t, c, s;
+                if (apq == 0) continue;
+                theta = (A[j * n + j] - A[i * n + i]) / (2 * apq);
+                t = (theta >= 0 ? 1 : -1) / (fabs(theta) + sqrt(theta * theta + 1));
+                c = 1 / sqrt(t * t + 1);
+                s = t * c;
+                for (k = 0; k < n; k++) {     /* columns i, j of A J */
+                    casadi_real aki = A[i * n + k], akj = A[j * n + k];
+                    A[i * n + k] = c * aki - s * akj;
+                    A[j * n + k] = s * aki + c * akj;
+                }
+                for (k = 0; k < n; k++) {     /* rows i, j of J^T A */
+                    casadi_real aik = A[k * n + i], ajk = A[k * n + j];
+                    A[k * n + i] = c * aik - s * ajk;
+                    A[k * n + j] = s * aik + c * ajk;
+                }
+            }
+    }
+    lmin = lmax = A[0];
+    for (i = 1; i < n; i++) {
+        if (A[i * n + i] < lmin) lmin = A[i * n + i];
+        if (A[i * n + i] > lmax) lmax = A[i * n + i];
+    }
+    tiny = (casadi_real)1e-12 * (fabs(lmax) > TINY ? fabs(lmax) : TINY);
+    return lmin > tiny;
+}
+
 static void log_event(slip_hopper_workspace* ws, casadi_real t, int guard, int phase, int next, int outcome,
                       const casadi_real* xm, const casadi_real* xp, casadi_real work) {
     if (ws->n_events < SLIP_HOPPER_EVENT_LOG) {
@@ -737,8 +792,9 @@ static int simulate_impl(slip_hopper_workspace* ws, const slip_hopper_options* o
                          const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
                          int max_events, const casadi_real* J0, int ns, casadi_real* J_out) {
     int active_all[SLIP_HOPPER_N_GUARDS + 1], active[SLIP_HOPPER_NG_MAX];
-    int i, ev, cur = phase, disarm = stop_guard, count = 0, var = J0 != NULL;
+    int i, ev, cur = phase, disarm = stop_guard, count = 0, var = J0 != NULL, checked_phase = -1;
     const casadi_real* p;
+    const casadi_real* checked_p = NULL;
     casadi_real t = 0;
     ws->n_events = 0;
     ws->n_steps = ws->n_rejected = ws->n_rhs = 0;
@@ -764,6 +820,15 @@ static int simulate_impl(slip_hopper_workspace* ws, const slip_hopper_options* o
         int gid;
         casadi_real work;
         for (i = 0; i < ph->ng; i++) active[i] = active_all[ph->guard_ids[i]];
+        if (cur != checked_phase || p != checked_p) {
+            /* every phase starts with a positive definite mass matrix, or the run stops (hybrid.py) */
+            checked_phase = cur;
+            checked_p = p;
+            if (!mass_positive_definite(ws, ph, ws->x, p)) {
+                log_event(ws, t, -1, cur, -1, SLIP_HOPPER_MASS_MATRIX_NOT_POSITIVE_DEFINITE, ws->x, NULL, 0);
+                return SLIP_HOPPER_MASS_MATRIX_NOT_POSITIVE_DEFINITE;
+            }
+        }
         for (i = 0; i < ph->nx; i++) ws->y[i] = ws->x[i];
         if (ph->has_work) ws->y[ph->nx] = 0;
         ws->rec_t0 = t;

@@ -30,7 +30,7 @@ extern "C" {
 #define SLIP_HOPPER_N_PHASES 2
 #define SLIP_HOPPER_N_GUARDS 5
 #define SLIP_HOPPER_N_SECTIONS 1
-#define SLIP_HOPPER_N_OUTCOMES 11
+#define SLIP_HOPPER_N_OUTCOMES 13
 #define SLIP_HOPPER_SZ_ARG 2
 #define SLIP_HOPPER_SZ_RES 2
 #define SLIP_HOPPER_SZ_IW 1
@@ -71,10 +71,12 @@ enum slip_hopper_outcome {
     SLIP_HOPPER_FELL_BACKWARDS = 4,
     SLIP_HOPPER_LEFT_FRICTION_CONE = 5,
     SLIP_HOPPER_INTEGRATION_FAILED = 6,
-    SLIP_HOPPER_SECTION_NOT_REACHED = 7,
-    SLIP_HOPPER_TOO_MANY_EVENTS = 8,
-    SLIP_HOPPER_INVALID_INPUT = 9,
-    SLIP_HOPPER_GRAZING_EVENT = 10
+    SLIP_HOPPER_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 7,
+    SLIP_HOPPER_STEP_LIMIT_REACHED = 8,
+    SLIP_HOPPER_SECTION_NOT_REACHED = 9,
+    SLIP_HOPPER_TOO_MANY_EVENTS = 10,
+    SLIP_HOPPER_INVALID_INPUT = 11,
+    SLIP_HOPPER_GRAZING_EVENT = 12
 };
 
 enum slip_hopper_section {
@@ -86,7 +88,7 @@ typedef struct {
     casadi_real atol;        /* absolute tolerance */
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
-    long max_steps;          /* accepted + rejected steps per phase before integration_failed */
+    long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
 } slip_hopper_options;
 
 typedef struct {
@@ -121,6 +123,7 @@ typedef struct {
     casadi_real jac[SLIP_HOPPER_NX_MAX * SLIP_HOPPER_NX_MAX];
     casadi_real jac2[SLIP_HOPPER_NX_MAX * SLIP_HOPPER_NX_MAX];
     casadi_real dg[SLIP_HOPPER_NX_MAX];
+    casadi_real mass[2 * 2];
     /* state after the last call */
     int phase;
     casadi_real t;

@@ -46,6 +46,8 @@ extern "C" {
 #define casadi_f21 CASADI_PREFIX(f21)
 #define casadi_f22 CASADI_PREFIX(f22)
 #define casadi_f23 CASADI_PREFIX(f23)
+#define casadi_f24 CASADI_PREFIX(f24)
+#define casadi_f25 CASADI_PREFIX(f25)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -57,6 +59,7 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
+#define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -87,15 +90,16 @@ casadi_real casadi_sq(casadi_real x) { return x*x;}
 static const casadi_int casadi_s0[3] = {4, 1, 1};
 static const casadi_int casadi_s1[3] = {7, 1, 1};
 static const casadi_int casadi_s2[3] = {4, 4, 1};
-static const casadi_int casadi_s3[3] = {2, 1, 1};
-static const casadi_int casadi_s4[3] = {6, 1, 1};
-static const casadi_int casadi_s5[3] = {6, 6, 1};
-static const casadi_int casadi_s6[3] = {3, 1, 1};
-static const casadi_int casadi_s7[3] = {1, 4, 1};
-static const casadi_int casadi_s8[3] = {1, 6, 1};
-static const casadi_int casadi_s9[3] = {4, 6, 1};
-static const casadi_int casadi_s10[3] = {6, 4, 1};
-static const casadi_int casadi_s11[3] = {1, 1, 1};
+static const casadi_int casadi_s3[3] = {2, 2, 1};
+static const casadi_int casadi_s4[3] = {2, 1, 1};
+static const casadi_int casadi_s5[3] = {6, 1, 1};
+static const casadi_int casadi_s6[3] = {6, 6, 1};
+static const casadi_int casadi_s7[3] = {3, 1, 1};
+static const casadi_int casadi_s8[3] = {1, 4, 1};
+static const casadi_int casadi_s9[3] = {1, 6, 1};
+static const casadi_int casadi_s10[3] = {4, 6, 1};
+static const casadi_int casadi_s11[3] = {6, 4, 1};
+static const casadi_int casadi_s12[3] = {1, 1, 1};
 
 /* slip_hopper_e_flight_f:(x[4],p[7])->(xdot[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -317,8 +321,110 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* slip_hopper_e_flight_guards:(x[4],p[7])->(g[2]) */
+/* slip_hopper_e_flight_mass:(x[4],p[7])->(M[2x2]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=0.;
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_mass_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_mass_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_flight_mass_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_mass_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_flight_mass_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_flight_mass_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_flight_mass_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_e_flight_mass_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_e_flight_mass_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_e_flight_mass_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_mass_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_mass_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_mass_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_mass_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* slip_hopper_e_flight_guards:(x[4],p[7])->(g[2]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -338,7 +444,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_guards_alloc_mem(void) {
@@ -403,7 +509,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_guards_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -425,7 +531,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_guards_work_bytes(casadi_int *sz_a
 }
 
 /* slip_hopper_e_flight_fg:(x[4],p[7])->(xdot[4],g[2]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -453,7 +559,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_fg_alloc_mem(void) {
@@ -520,7 +626,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_fg_sparsity_in(casad
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_fg_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s3;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -542,7 +648,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_fg_work_bytes(casadi_int *sz_arg, 
 }
 
 /* slip_hopper_e_flight_times:(p[7])->(ts_tmax[2]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -559,7 +665,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_times_alloc_mem(void) {
@@ -622,7 +728,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_times_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -644,7 +750,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_times_work_bytes(casadi_int *sz_ar
 }
 
 /* slip_hopper_e_stance_f:(x[6],p[7])->(xdot[6]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -694,7 +800,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_f_alloc_mem(void) {
@@ -751,7 +857,7 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -759,7 +865,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_f_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -781,7 +887,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_f_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_e_stance_jac:(x[6],p[7])->(df_dx[6x6]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -880,7 +986,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_jac_alloc_mem(void) {
@@ -937,7 +1043,7 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_jac_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -945,7 +1051,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_jac_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -966,8 +1072,113 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
+/* slip_hopper_e_stance_mass:(x[6],p[7])->(M[2x2]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=0.;
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  a1=arg[0]? arg[0][0] : 0;
+  a1=casadi_sq(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_mass_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_mass_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_stance_mass_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_mass_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_stance_mass_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_stance_mass_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_stance_mass_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_e_stance_mass_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_e_stance_mass_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_e_stance_mass_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_mass_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_mass_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_mass_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_mass_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* slip_hopper_e_stance_guards:(x[6],p[7])->(g[3]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -987,7 +1198,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_guards_alloc_mem(void) {
@@ -1044,7 +1255,7 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_guards_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1052,7 +1263,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_guards_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1074,7 +1285,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_guards_work_bytes(casadi_int *sz_a
 }
 
 /* slip_hopper_e_stance_fg:(x[6],p[7])->(xdot[6],g[3]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1131,7 +1342,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_fg_alloc_mem(void) {
@@ -1189,7 +1400,7 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_fg_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1197,8 +1408,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_fg_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s6;
+    case 0: return casadi_s5;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -1220,7 +1431,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_fg_work_bytes(casadi_int *sz_arg, 
 }
 
 /* slip_hopper_e_stance_times:(p[7])->(ts_tmax[2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1241,7 +1452,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_times_alloc_mem(void) {
@@ -1304,7 +1515,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_times_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1326,7 +1537,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_times_work_bytes(casadi_int *sz_ar
 }
 
 /* slip_hopper_e_stance_contact:(x[6],p[7])->(nt[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1352,7 +1563,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_contact_alloc_mem(void) {
@@ -1409,7 +1620,7 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_contact_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_contact_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1417,7 +1628,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_contact_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_contact_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1439,7 +1650,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_contact_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_e_guard_apex_jac:(x[4],p[7])->(dg_dx[1x4]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1455,7 +1666,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_apex_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_apex_jac_alloc_mem(void) {
@@ -1520,7 +1731,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_apex_jac_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_apex_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1542,7 +1753,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_apex_jac_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_e_reset_apex:(x[4],p[7])->(x_plus[4]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1559,7 +1770,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_alloc_mem(void) {
@@ -1646,7 +1857,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_work_bytes(casadi_int *sz_arg,
 }
 
 /* slip_hopper_e_reset_apex_jac:(x[4],p[7])->(dR_dx[4x4]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1674,7 +1885,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_jac_alloc_mem(void) {
@@ -1761,7 +1972,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_jac_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_e_guard_fall_jac:(x[6],p[7])->(dg_dx[1x6]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1780,7 +1991,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_fall_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_fall_jac_alloc_mem(void) {
@@ -1837,7 +2048,7 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_guard_fall_jac_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_fall_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1845,7 +2056,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_fall_jac_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_fall_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -1867,7 +2078,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_fall_jac_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_e_guard_liftoff_jac:(x[6],p[7])->(dg_dx[1x6]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1885,7 +2096,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_liftoff_jac_alloc_mem(void) {
@@ -1942,7 +2153,7 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_guard_liftoff_jac_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -1950,7 +2161,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_liftoff_jac_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -1972,7 +2183,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_liftoff_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_e_reset_liftoff:(x[6],p[7])->(x_plus[4]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2004,7 +2215,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_alloc_mem(void) {
@@ -2061,7 +2272,7 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_reset_liftoff_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_liftoff_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -2091,7 +2302,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_work_bytes(casadi_int *sz_a
 }
 
 /* slip_hopper_e_reset_liftoff_jac:(x[6],p[7])->(dR_dx[4x6]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2146,7 +2357,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_jac_alloc_mem(void) {
@@ -2203,7 +2414,7 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_reset_liftoff_jac_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -2211,7 +2422,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_liftoff_jac_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2233,7 +2444,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_e_guard_stumble_jac:(x[6],p[7])->(dg_dx[1x6]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2251,7 +2462,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_stumble_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_stumble_jac_alloc_mem(void) {
@@ -2308,7 +2519,7 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_guard_stumble_jac_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_stumble_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -2316,7 +2527,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_stumble_jac_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_stumble_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2338,7 +2549,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_stumble_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_e_guard_touchdown_jac:(x[4],p[7])->(dg_dx[1x4]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2354,7 +2565,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_touchdown_jac_alloc_mem(void) {
@@ -2419,7 +2630,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_touchdown_jac_sparsit
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2441,7 +2652,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_touchdown_jac_work_bytes(casadi_int
 }
 
 /* slip_hopper_e_reset_touchdown:(x[4],p[7])->(x_plus[6]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2474,7 +2685,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_alloc_mem(void) {
@@ -2539,7 +2750,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_touchdown_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_touchdown_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -2561,7 +2772,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_e_reset_touchdown_jac:(x[4],p[7])->(dR_dx[6x4]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2603,7 +2814,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_jac_alloc_mem(void) {
@@ -2668,7 +2879,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_touchdown_jac_sparsit
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2690,7 +2901,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_jac_work_bytes(casadi_int
 }
 
 /* slip_hopper_e_section_apex_to:(s,p[7])->(x[4],dx_ds[4]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2724,7 +2935,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_to_alloc_mem(void) {
@@ -2782,7 +2993,7 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_section_apex_to_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_section_apex_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     case 1: return casadi_s1;
     default: return 0;
   }
@@ -2813,7 +3024,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_to_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_e_section_apex_from:(x[4],p[7])->(s,ds_dx[1x4]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2830,7 +3041,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_from_alloc_mem(void) {
@@ -2896,8 +3107,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_section_apex_from_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_section_apex_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
-    case 1: return casadi_s7;
+    case 0: return casadi_s12;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
