@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import hybrid as _hybrid
 from .model import Model, ModelError
 
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared"]
@@ -175,15 +176,17 @@ class CompiledEngine:
         return ws
 
     def options(self, strict_entry=True, friction=None, rtol=None, atol=None):
-        key = (bool(strict_entry), friction, rtol, atol)
+        # the step bound per phase is the Simulator's (planner.hybrid.MAX_STEPS_PER_PHASE)
+        key = (bool(strict_entry), friction, rtol, atol, _hybrid.MAX_STEPS_PER_PHASE)
         o = self._options.get(key)
         if o is None:
             o = self._options[key] = self._make_options(*key)
         return o
 
-    def _make_options(self, strict_entry, friction, rtol, atol):
+    def _make_options(self, strict_entry, friction, rtol, atol, max_steps):
         o = Options()
         self._f["default_options"](C.byref(o))
+        o.max_steps = int(max_steps)
         o.strict_entry = 1 if strict_entry else 0
         if friction is not None:
             o.friction = float(friction)

@@ -343,3 +343,25 @@ print(r.engine)
     assert r.stdout.split() == ["none", "casadi"]
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "no C compiler" in lines[0]
+
+
+def test_spec_with_a_ten_times_too_long_time_scale_is_still_accurate(tmp_path):
+    """The fixed-step CasADi flow follows the declared time scale and misses the orbit of a spec
+    that declares ten times too long a one (test_trust); the compiled engine's steps are
+    error-controlled: the same spec gives the shipped model's orbit to its tolerance."""
+    from climb.modelgen.emit import write_spec
+    from climb.modelgen.spec import spec_path
+    from climb.planner.model import load_model
+    from climb.planner.poincare import find_fixed_point
+    text = spec_path("dsac").read_text()
+    assert text.count('time = "1/omega"') == 1
+    (tmp_path / "dsac.toml").write_text(text.replace('time = "1/omega"', 'time = "10/omega"'))
+    write_spec(tmp_path / "dsac.toml", tmp_path / "root")
+    fast = load_model("dsac", root=tmp_path / "root")
+    true = find_fixed_point(model("dsac"), "release", model("dsac").with_params({"I1": 1e-3, "omega": 10}),
+                            guesses=[[0.4708, -2.4174, 3.4994]])
+    o = find_fixed_point(fast, "release", fast.with_params({"I1": 1e-3, "omega": 10}),
+                         guesses=[[0.4708, -2.4174, 3.4994]])
+    err = np.max(np.abs(o.points[0] - true.points[0]) / (1e-12 + 1e-10 * np.abs(true.points[0])))
+    assert err <= 1.0, err
+    assert np.max(np.abs(o.multipliers - true.multipliers)) < 1e-8

@@ -303,7 +303,10 @@ def fast_dsac(tmp_path_factory):
     return load_model("dsac", root=d / "root")
 
 
-def test_fast_spec_coarse_orbit_is_off_and_verified_orbit_is_right(fast_dsac):
+def test_fast_spec_coarse_orbit_is_off_and_verified_orbit_is_right(fast_dsac, monkeypatch):
+    # the fixed-step CasADi flow, whose step follows the declared time scale (the compiled
+    # engine's adaptive steps are not fooled by it: tests/test_engine.py)
+    monkeypatch.setenv("CLIMB_ENGINE", "casadi")
     from climb.planner.accuracy import find_verified_fixed_point
     from climb.planner.poincare import find_fixed_point
     true = find_fixed_point(model("dsac"), "release", model("dsac").with_params(DSAC_SET), guesses=[DSAC_GUESS])
@@ -320,7 +323,8 @@ def test_fast_spec_coarse_orbit_is_off_and_verified_orbit_is_right(fast_dsac):
     assert np.max(np.abs(orbit.multipliers - true.multipliers)) < 1e-8
 
 
-def test_fast_spec_without_refinement_is_refused(fast_dsac):
+def test_fast_spec_without_refinement_is_refused(fast_dsac, monkeypatch):
+    monkeypatch.setenv("CLIMB_ENGINE", "casadi")      # the fixed-step flow (see above)
     from climb.planner.accuracy import AccuracyError, find_verified_fixed_point
     with pytest.raises(AccuracyError) as exc:
         find_verified_fixed_point(fast_dsac, "release", fast_dsac.with_params(DSAC_SET), guesses=[DSAC_GUESS],
@@ -362,9 +366,11 @@ def test_errors_doc_is_current_and_complete(tmp_path):
                 assert f"`{g['outcome']}`" in text
 
 
-def test_simulation_accuracy_report_flags_the_fast_spec(fast_dsac):
+def test_simulation_accuracy_report_flags_the_fast_spec(fast_dsac, monkeypatch):
     """simulate's accuracy block: within tolerance for the shipped model, flagged (from the
-    first leap) for the spec with the ten-times-too-long step at a tight tolerance."""
+    first leap) for the spec with the ten-times-too-long step at a tight tolerance (the
+    fixed-step CasADi flow; the compiled engine's steps are error-controlled)."""
+    monkeypatch.setenv("CLIMB_ENGINE", "casadi")
     from climb.planner.accuracy import verify_simulation
     from climb.planner.poincare import Section, poincare_map
     reports = {}
@@ -396,9 +402,10 @@ def test_work_bounds_end_with_named_outcomes(dsac, monkeypatch):
     assert img is None and outcome == "step_limit_reached"
 
 
-def test_batch_accuracy_sample(fast_dsac):
+def test_batch_accuracy_sample(fast_dsac, monkeypatch):
     """verify_batch: the shipped model's batch agrees with the reference on every sampled row;
-    the ten-times-too-long step is flagged at a tight tolerance."""
+    the ten-times-too-long step is flagged at a tight tolerance (the fixed-step CasADi flow)."""
+    monkeypatch.setenv("CLIMB_ENGINE", "casadi")
     from climb.planner.accuracy import verify_batch
     from climb.planner.batch import batch_map
     S = np.array([DSAC_GUESS, [0.47, -2.3, 3.4], [0.5, -2.5, 3.6], [0.4708, -48.0, 3.5]])
