@@ -457,14 +457,39 @@ def cmd_audit(args):
         print(f"  report: {args.out}")
 
 
+# -- compiled engine (issue 8): export-c ---------------------------------------------------
+def cmd_export_c(args):
+    from climb.planner.export import export_c
+    from climb.planner.model import load_model
+    m = load_model(args.model)
+    if m.desc.get("phases") is None:
+        raise CliError(f"model {m.name} has no phases")
+    summary = export_c(m, args.out, _settings(args.set))
+    if args.json:
+        _emit_json(summary)
+    else:
+        print(f"exported {m.name} to {summary['out']}: {len(summary['files'])} files, "
+              f"{summary['golden_maps']} golden maps, {summary['cli_cases']} program runs; "
+              f"make -C {summary['out']} test sanitize")
+        for n in summary["notes"]:
+            print(f"  note: {n}", file=sys.stderr)
+
+
 def cmd_bench(args):
     from climb.bench import run_bench
     res = run_bench(repeats=args.repeats)
     if args.json:
         _emit_json(res)
     else:
-        print(f"DSAC Poincare map: {res['map_us']:.0f} us (climb) vs {res['scipy_map_us']:.0f} us "
-              f"(scipy solve_ivp, lambdified rhs, events): speed-up x{res['map_speedup_vs_scipy']:.2f}")
+        engine = "compiled" if res.get("compiled_map_us") else "casadi"
+        ours = res["compiled_map_us"] or res["map_us"]
+        print(f"DSAC Poincare map: {ours:.0f} us ({engine} engine) vs {res['scipy_map_us']:.0f} us "
+              f"(careful scipy: solve_ivp DOP853, cse'd lambdified rhs, directed events): "
+              f"speed-up x{res['map_speedup_vs_scipy']:.1f}, agreement {res['map_agreement']:.1e}")
+        print(f"poincare_map (default engine): {res['map_us']:.0f} us; CasADi path {res['casadi_map_us']:.0f} us")
+        if res.get("batch_maps_per_s"):
+            print(f"batch: {res['batch_maps_per_s']:.0f} maps/s on all cores, "
+                  f"x{res['batch_speedup_vs_one_core']:.2f} vs one core")
         print(f"fixed point with exact multipliers (warm): {res['fixed_point_ms']:.1f} ms")
 
 
@@ -757,6 +782,16 @@ def build_parser():
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_audit)
 
+    # -- compiled engine (issue 8) --
+    s = sub.add_parser("export-c", help="a self-contained C package of a model's compiled engine "
+                       "(Makefile, CMake, example program, golden tests)")
+    s.add_argument("model")
+    s.add_argument("--out", required=True, help="directory to write the package into")
+    s.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="parameters of the golden vectors (SI; angles also 30deg)")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_export_c)
+    # -- end compiled engine --
     s = sub.add_parser("bench", help="benchmarks against a plain scipy implementation, same run")
     s.add_argument("--repeats", type=_positive_int, default=20)
     s.add_argument("--json", action="store_true")

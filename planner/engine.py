@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import hybrid as _hybrid
 from .model import Model, ModelError
 
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared"]
@@ -121,7 +122,7 @@ class CompiledEngine:
         self.name = n
         self.np = len(model.param_names)
         self.phases = list(model.desc["phase_order"])
-        self.guards = list(model.desc["guards"])
+        self.guards = sorted(model.desc["guards"])      # the engine's order (modelgen.engine)
         self.sections = list(model.desc["section_order"])
         lib_ws = getattr(lib, f"{n}_workspace_size")
         lib_ws.restype = C.c_long
@@ -147,6 +148,11 @@ class CompiledEngine:
             f["batch"] = getattr(lib, f"{n}_batch_map")
             f["batch"].argtypes = [C.c_void_p, C.POINTER(Options), C.c_int, C.c_long, _DP, _DP, C.c_int, _DP, _IP]
             f["batch"].restype = None
+        f["simulate_record"] = getattr(lib, f"{n}_simulate_record")
+        f["simulate_record"].argtypes = [C.c_void_p, C.POINTER(Options), C.c_int, C.c_void_p, C.c_void_p, C.c_int,
+                                         C.c_int, C.c_int, C.c_int, C.c_int, C.c_void_p, C.c_long,
+                                         C.POINTER(C.c_long)]
+        f["simulate_record"].restype = C.c_int
         f["event_get"] = getattr(lib, f"{n}_event_get")
         f["event_get"].argtypes = [C.c_void_p, C.c_int, _DP, _IP, _DP, _DP]
         f["events_copy"] = getattr(lib, f"{n}_events_copy")
@@ -170,15 +176,17 @@ class CompiledEngine:
         return ws
 
     def options(self, strict_entry=True, friction=None, rtol=None, atol=None):
-        key = (bool(strict_entry), friction, rtol, atol)
+        # the step bound per phase is the Simulator's (planner.hybrid.MAX_STEPS_PER_PHASE)
+        key = (bool(strict_entry), friction, rtol, atol, _hybrid.MAX_STEPS_PER_PHASE)
         o = self._options.get(key)
         if o is None:
             o = self._options[key] = self._make_options(*key)
         return o
 
-    def _make_options(self, strict_entry, friction, rtol, atol):
+    def _make_options(self, strict_entry, friction, rtol, atol, max_steps):
         o = Options()
         self._f["default_options"](C.byref(o))
+        o.max_steps = int(max_steps)
         o.strict_entry = 1 if strict_entry else 0
         if friction is not None:
             o.friction = float(friction)
@@ -231,26 +239,39 @@ class CompiledEngine:
         return {"rhs": c3[0], "steps": c3[1], "rejected": c3[2]}
 
     # -- calls ------------------------------------------------------------------------
+    def _buffers(self):
+        b = getattr(self._local, "buf", None)
+        if b is None:
+            ns = max([len(self.model.desc["sections"][sn]["state"]) for sn in self.sections] + [1])
+            b = self._local.buf = ((C.c_double * ns)(), (C.c_double * self.np)(), (C.c_double * ns)(),
+                                   (C.c_double * (ns * ns))())
+        return b
+
     def map(self, section_name, s, p_start, P=None, leaps=1, monodromy=False, strict_entry=True,
             friction=None, rtol=None, atol=None):
         """(image, outcome, monodromy or None) of `leaps` section maps; P: rows of per-leap parameters."""
         si, ns = self._sections.get(section_name) or (self.section_index(section_name), None)
-        s = np.ascontiguousarray(s, dtype=float).ravel()
-        if s.shape != (ns,):
-            raise ModelError(f"section {section_name} points have {ns} values, got {s.size}")
-        p_start = np.ascontiguousarray(p_start, dtype=float).ravel()
+        sl = np.asarray(s, dtype=float).ravel().tolist()
+        pl = np.asarray(p_start, dtype=float).ravel().tolist()
+        if len(sl) != ns:
+            raise ModelError(f"section {section_name} points have {ns} values, got {len(sl)}")
+        if len(pl) != self.np:
+            raise ModelError(f"model {self.name} has {self.np} parameters")
+        sb, pb, ob, mb = self._buffers()
+        sb[:ns] = sl
+        pb[:] = pl
         if P is None:
-            P, rows = p_start, 1
+            Pa, rows = pb, 1
         else:
             P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
             rows = P.shape[0]
-        if p_start.shape != (self.np,) or P.size != rows * self.np:
-            raise ModelError(f"model {self.name} has {self.np} parameters")
-        out = np.empty(ns)
-        mono = np.empty((ns, ns), order="F") if monodromy else None
+            if P.size != rows * self.np:
+                raise ModelError(f"model {self.name} has {self.np} parameters")
+            Pa = P.ctypes.data
         o = self.options(strict_entry, friction, rtol, atol)
-        rc = self._map(self.workspace(), o, si, s.ctypes.data, p_start.ctypes.data, P.ctypes.data,
-                       rows, int(leaps), out.ctypes.data, mono.ctypes.data if monodromy else None)
+        rc = self._map(self.workspace(), o, si, sb, pb, Pa, rows, int(leaps), ob, mb if monodromy else None)
+        out = np.array(ob[:ns])
+        mono = np.array(mb[:ns * ns]).reshape(ns, ns, order="F") if monodromy else None
         return out, self.outcomes[rc], mono
 
     def simulate(self, phase, x0, P, stop_guard=None, stops=1, max_events=0, strict_entry=True, friction=None,
@@ -281,6 +302,36 @@ class CompiledEngine:
             nxf = self.nx[fph]
             J = np.asarray(Jo).ravel(order="F")[:nxf * ns].reshape(nxf, ns, order="F")
         return self.outcomes[rc], self.phases[fph], t.value, x[:self.nx[fph]].copy(), J
+
+    def simulate_record(self, phase, x0, P, stop_guard=None, stops=1, max_events=0, strict_entry=True,
+                        friction=None, per_step=4):
+        """(outcome, samples): `simulate` with the trajectory sampled; samples is a list of
+        (segment index, phase, t array, x array) in order."""
+        ph = self.phases.index(phase)
+        x0 = np.ascontiguousarray(x0, dtype=float).ravel()
+        P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
+        gi = -1 if stop_guard is None else self.guards.index(stop_guard)
+        o = self.options(strict_entry, friction)
+        width = self.nx_max + 3
+        max_rows = 4096
+        ws = self.workspace()
+        while True:
+            rows = np.empty((max_rows, width))
+            n = C.c_long()
+            rc = self._f["simulate_record"](ws, o, ph, x0.ctypes.data, P.ctypes.data, P.shape[0], gi, int(stops),
+                                            int(max_events), int(per_step), rows.ctypes.data, max_rows, C.byref(n))
+            if n.value <= max_rows:
+                break
+            max_rows = n.value
+        rows = rows[:n.value]
+        samples = []
+        if len(rows):
+            cuts = np.flatnonzero(np.diff(rows[:, 0])) + 1
+            for block in np.split(rows, cuts):
+                phi = int(block[0, 1])
+                samples.append((int(block[0, 0]), self.phases[phi], block[:, 2].copy(),
+                                block[:, 3:3 + self.nx[phi]].copy()))
+        return self.outcomes[rc], samples
 
     def batch_map(self, section_name, S, P, leaps=1, strict_entry=True, threads=None, rtol=None, atol=None):
         """Map each row of S with the parameters of the same row of P; (images, outcomes)."""

@@ -17,8 +17,8 @@ import casadi as ca
 import numpy as np
 from scipy import optimize
 
-from .hybrid import Event, Simulator, Trajectory
-from .integrate import check_mass_matrix, phase_flow
+from .hybrid import Event, Segment, Simulator, Trajectory
+from .integrate import check_mass_matrix, mass_matrix_problem, phase_flow
 from .model import Model, ModelError
 from .progress import Progress
 
@@ -134,28 +134,18 @@ def poincare_map(model, section: Section, s, p, leaps=1, controls=None, sim=None
 def _compiled(model, sim=None, engine="auto"):
     if engine == "casadi" or (sim is not None and sim.method != "rk"):
         return None
+    if getattr(model, "step_refinement", 1) != 1:
+        return None     # a refined fixed-step flow was asked for (planner.accuracy): the CasADi path
     from .batch import compiled_engine
     return compiled_engine(model)
 
 
-class CompiledTrajectory:
-    """A Trajectory whose events come from the compiled engine; the sampled segments (for
-    plots) are computed on first access by the CasADi Simulator over the same leaps."""
+class CompiledTrajectory(Trajectory):
+    """A Trajectory from the compiled engine: the events, and with record=True the segments
+    sampled at every accepted step and at 3 dense-output points inside it."""
 
-    def __init__(self, events, outcome, message, t_end, resample=None):
-        self.events, self.outcome, self.message, self.t_end = events, outcome, message, t_end
-        self._resample = resample
-        self._segments = None if resample is not None else []
-
-    @property
-    def ok(self):
-        return self.outcome == "completed"
-
-    @property
-    def segments(self):
-        if self._segments is None:
-            self._segments = self._resample().segments
-        return self._segments
+    def __init__(self, events, outcome, message, t_end):
+        super().__init__(segments=[], events=events, outcome=outcome, message=message, t_end=t_end)
 
 
 _MASS_CHECKED: dict = {}
@@ -183,8 +173,15 @@ def _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_en
         if x0.shape != (nx0,) or not np.all(np.isfinite(x0)):
             raise ModelError(f"initial state for phase {section.phase} must be {nx0} finite numbers")
         _check_mass_once(model, section.phase, x0, rows[0])
-    s1, outcome, _ = eng.map(section.name, s, p_start, rows, leaps=leaps, strict_entry=strict_entry,
-                             friction=friction)
+    samples = None
+    if record:
+        x0 = np.array(section.to_state(s, p_start)).ravel()
+        outcome, samples = eng.simulate_record(section.phase, x0, rows, stop_guard=section.guard, stops=leaps,
+                                               strict_entry=strict_entry, friction=friction)
+        s1 = None
+    else:
+        s1, outcome, _ = eng.map(section.name, s, p_start, rows, leaps=leaps, strict_entry=strict_entry,
+                                 friction=friction)
     if outcome == "invalid_input":
         nx0 = len(model.desc["phases"][section.phase]["state"])
         raise ModelError(f"initial state for phase {section.phase} must be {nx0} finite numbers")
@@ -206,17 +203,20 @@ def _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_en
         message = ""
     elif outcome == "section_not_reached":
         message = f"guard {section.guard} was not reached in {20 * max(leaps, 1) + 20} events"
+    elif outcome == "mass_matrix_not_positive_definite" and events:
+        message = (mass_matrix_problem(model, events[-1].phase, events[-1].x_minus, events[-1].p)
+                   or Simulator._outcome_message(outcome, events[-1].phase, t_end))
     else:
         message = Simulator._outcome_message(outcome, events[-1].phase if events else section.phase, t_end)
-    resample = None
-    if record:
-        def resample():
-            return poincare_map(model, section, s, p, leaps=leaps, controls=controls, record=True,
-                                friction=friction, strict_entry=strict_entry, changes=changes,
-                                engine="casadi").trajectory
-    tr = CompiledTrajectory(events, outcome, message, t_end, resample)
+    tr = CompiledTrajectory(events, outcome, message, t_end)
+    if samples is not None:
+        # one segment per phase run, with the parameters of its event
+        tr.segments.extend(Segment(ph, t, x, events[min(k, len(events) - 1)].p) for k, ph, t, x in samples)
     if outcome != "completed":
         return MapResult(np.full(len(section.state_names), np.nan), tr, False, outcome, message)
+    if s1 is None:
+        last = events[-1]
+        s1 = section.wrap(np.array(section.from_state(last.x_plus, last.p)).ravel())
     return MapResult(s1, tr, True, "completed", "")
 
 

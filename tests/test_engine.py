@@ -108,6 +108,42 @@ def test_twenty_leaps_compiled_casadi_scipy_agree(name):
         assert dt < 1e-9 and dx < 1e-9 and ds < 1e-9, (label, dt, dx, ds)
 
 
+@pytest.mark.parametrize("name", ["dsac", "parkourbot"])
+def test_recorded_samples_lie_on_the_scipy_trajectory(name):
+    """poincare_map(record=True) samples every accepted step and 3 dense-output points inside it;
+    each sample agrees with scipy's dense output of the same phase (RefSim) to 1e-9."""
+    from climb.planner.poincare import poincare_map
+    m, p, sec, s, x0 = gait(name)
+    r = poincare_map(m, sec, s, p, leaps=2, record=True)
+    _ev, out, sols = RefSim(m).simulate(x0, sec.phase, p, sec.guard, 2)
+    assert r.ok and out == "completed"
+    assert [g.phase for g in r.trajectory.segments] == [ph for ph, _p, _s in sols]
+    worst, n = 0.0, 0
+    for seg, (_ph, _pp, sol) in zip(r.trajectory.segments, sols):
+        assert np.all(np.diff(seg.t) > 0) and len(seg.t) >= 5
+        for t, x in zip(seg.t, seg.x):
+            ref = sol.sol(min(max(t, sol.t[0]), sol.t[-1]))[:len(x)]
+            worst = max(worst, float(np.max(np.abs(ref - x))))
+            n += 1
+    print(f"{name}: {n} samples, largest difference from scipy {worst:.2e}")
+    assert worst < 1e-9
+
+
+@pytest.mark.parametrize("name", ["dsac", "parkourbot", "slip"])
+def test_events_lie_on_their_guards_to_1e12_of_the_phase(name):
+    """At every located event g(x-) = 0 to within a time error |g| / |dg/dt| of 1e-12 of the phase."""
+    m, p, sec, s, x0 = gait3(name)
+    _out, ce = c_events(m, x0, sec.phase, p, sec.guard, 5)
+    t_prev = 0.0
+    for e in ce:
+        g = float(m.functions[f"guard_{e['guard']}"](e["x_minus"], p))
+        dg = _vec(m.functions[f"guard_{e['guard']}_jac"](e["x_minus"], p))
+        f = _vec(m.functions[f"{e['phase']}_rhs"](e["x_minus"], p))
+        dt_err = abs(g) / abs(dg @ f)
+        assert dt_err <= 1e-12 * max(e["t"] - t_prev, 1e-3), (e["guard"], dt_err)
+        t_prev = e["t"]
+
+
 @pytest.mark.parametrize("name", ["dsac", "parkourbot", "slip"])
 def test_monodromy_matches_finite_differences_and_casadi(name):
     from climb.planner.poincare import monodromy, poincare_map
@@ -229,6 +265,23 @@ def test_dtar_flow_matches_scipy_over_its_timeout():
     assert np.max(np.abs(ref.y[:, -1] - x)) < 1e-8 * max(1.0, np.max(np.abs(x)))
 
 
+def test_mass_matrix_not_positive_definite_in_both_engines():
+    """Zero masses and inertias (singular), a negative inertia (indefinite): both engines name the
+    outcome of planner.integrate.mass_matrix_problem; a positive definite one completes."""
+    from climb.planner.batch import batch_map
+    from climb.planner.integrate import mass_matrix_problem
+    m, p, sec, s, x0 = gait("dsac")
+    singular, indefinite = p.copy(), p.copy()
+    for name in ("m1", "m2", "I1", "I2"):
+        singular[m.param_index(name)] = 0.0
+    indefinite[m.param_index("I2")] = -1.0
+    assert "singular" in mass_matrix_problem(m, "flight", x0, singular)
+    assert "indefinite" in mass_matrix_problem(m, "flight", x0, indefinite)
+    for eng in ("compiled", "casadi"):
+        r = batch_map(m, "release", [s, s, s], [p, singular, indefinite], engine=eng)
+        assert r.outcomes == ["completed"] + ["mass_matrix_not_positive_definite"] * 2, (eng, r.outcomes)
+
+
 def test_batch_threads_and_per_point_parameters():
     m, p, sec, s, _x = gait("dsac")
     eng = engine(m)
@@ -290,3 +343,25 @@ print(r.engine)
     assert r.stdout.split() == ["none", "casadi"]
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "no C compiler" in lines[0]
+
+
+def test_spec_with_a_ten_times_too_long_time_scale_is_still_accurate(tmp_path):
+    """The fixed-step CasADi flow follows the declared time scale and misses the orbit of a spec
+    that declares ten times too long a one (test_trust); the compiled engine's steps are
+    error-controlled: the same spec gives the shipped model's orbit to its tolerance."""
+    from climb.modelgen.emit import write_spec
+    from climb.modelgen.spec import spec_path
+    from climb.planner.model import load_model
+    from climb.planner.poincare import find_fixed_point
+    text = spec_path("dsac").read_text()
+    assert text.count('time = "1/omega"') == 1
+    (tmp_path / "dsac.toml").write_text(text.replace('time = "1/omega"', 'time = "10/omega"'))
+    write_spec(tmp_path / "dsac.toml", tmp_path / "root")
+    fast = load_model("dsac", root=tmp_path / "root")
+    true = find_fixed_point(model("dsac"), "release", model("dsac").with_params({"I1": 1e-3, "omega": 10}),
+                            guesses=[[0.4708, -2.4174, 3.4994]])
+    o = find_fixed_point(fast, "release", fast.with_params({"I1": 1e-3, "omega": 10}),
+                         guesses=[[0.4708, -2.4174, 3.4994]])
+    err = np.max(np.abs(o.points[0] - true.points[0]) / (1e-12 + 1e-10 * np.abs(true.points[0])))
+    assert err <= 1.0, err
+    assert np.max(np.abs(o.multipliers - true.multipliers)) < 1e-8

@@ -30,7 +30,7 @@ extern "C" {
 #define DSAC_N_PHASES 2
 #define DSAC_N_GUARDS 4
 #define DSAC_N_SECTIONS 2
-#define DSAC_N_OUTCOMES 11
+#define DSAC_N_OUTCOMES 13
 #define DSAC_SZ_ARG 2
 #define DSAC_SZ_RES 2
 #define DSAC_SZ_IW 1
@@ -74,10 +74,12 @@ enum dsac_outcome {
     DSAC_ZERO_LENGTH_STANCE = 4,
     DSAC_LEFT_FRICTION_CONE = 5,
     DSAC_INTEGRATION_FAILED = 6,
-    DSAC_SECTION_NOT_REACHED = 7,
-    DSAC_TOO_MANY_EVENTS = 8,
-    DSAC_INVALID_INPUT = 9,
-    DSAC_GRAZING_EVENT = 10
+    DSAC_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 7,
+    DSAC_STEP_LIMIT_REACHED = 8,
+    DSAC_SECTION_NOT_REACHED = 9,
+    DSAC_TOO_MANY_EVENTS = 10,
+    DSAC_INVALID_INPUT = 11,
+    DSAC_GRAZING_EVENT = 12
 };
 
 enum dsac_section {
@@ -90,7 +92,7 @@ typedef struct {
     casadi_real atol;        /* absolute tolerance */
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
-    long max_steps;          /* accepted + rejected steps per phase before integration_failed */
+    long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
 } dsac_options;
 
 typedef struct {
@@ -125,6 +127,7 @@ typedef struct {
     casadi_real jac[DSAC_NX_MAX * DSAC_NX_MAX];
     casadi_real jac2[DSAC_NX_MAX * DSAC_NX_MAX];
     casadi_real dg[DSAC_NX_MAX];
+    casadi_real mass[3 * 3];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -134,6 +137,11 @@ typedef struct {
     int n_events;
     dsac_event events[DSAC_EVENT_LOG];
     long n_steps, n_rejected, n_rhs;
+    /* trajectory samples of dsac_simulate_record (NULL otherwise) */
+    casadi_real* rec;
+    long rec_max, rec_n;
+    int rec_per_step, rec_segment;
+    casadi_real rec_t0;
 } dsac_workspace;
 
 /* the real-time stepper's state (see dsac_rt_advance) */
@@ -174,6 +182,13 @@ int dsac_outcome_count(void);
 int dsac_simulate(dsac_workspace* ws, const dsac_options* opt, int phase,
                         const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
                         int max_events, const casadi_real* J0, int ns, casadi_real* J_out);
+/* dsac_simulate that also samples the trajectory: every phase run is one segment, its rows
+ * (NX_MAX + 3 values: segment, phase, t, x) are the phase start, per_step - 1 dense-output points
+ * inside every accepted step, every step end and the event. Rows past max_rows are counted in
+ * *n_rows but not written. */
+int dsac_simulate_record(dsac_workspace* ws, const dsac_options* opt, int phase,
+                               const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
+                               int max_events, int per_step, casadi_real* rows, long max_rows, long* n_rec);
 
 /* The Poincare map of `section` iterated `leaps` times from section point s: p_start embeds s
  * (section_<s>_to_state), then leap i uses row min(i, n_rows - 1) of P. s_out gets the image

@@ -30,7 +30,7 @@ extern "C" {
 #define DTAR_N_PHASES 1
 #define DTAR_N_GUARDS 0
 #define DTAR_N_SECTIONS 0
-#define DTAR_N_OUTCOMES 8
+#define DTAR_N_OUTCOMES 10
 #define DTAR_SZ_ARG 2
 #define DTAR_SZ_RES 2
 #define DTAR_SZ_IW 1
@@ -69,10 +69,12 @@ enum dtar_outcome {
     DTAR_NO_EVENT_IN_ROTATION = 1,
     DTAR_LEFT_FRICTION_CONE = 2,
     DTAR_INTEGRATION_FAILED = 3,
-    DTAR_SECTION_NOT_REACHED = 4,
-    DTAR_TOO_MANY_EVENTS = 5,
-    DTAR_INVALID_INPUT = 6,
-    DTAR_GRAZING_EVENT = 7
+    DTAR_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 4,
+    DTAR_STEP_LIMIT_REACHED = 5,
+    DTAR_SECTION_NOT_REACHED = 6,
+    DTAR_TOO_MANY_EVENTS = 7,
+    DTAR_INVALID_INPUT = 8,
+    DTAR_GRAZING_EVENT = 9
 };
 
 enum dtar_section {
@@ -84,7 +86,7 @@ typedef struct {
     casadi_real atol;        /* absolute tolerance */
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
-    long max_steps;          /* accepted + rejected steps per phase before integration_failed */
+    long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
 } dtar_options;
 
 typedef struct {
@@ -119,6 +121,7 @@ typedef struct {
     casadi_real jac[DTAR_NX_MAX * DTAR_NX_MAX];
     casadi_real jac2[DTAR_NX_MAX * DTAR_NX_MAX];
     casadi_real dg[DTAR_NX_MAX];
+    casadi_real mass[1 * 1];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -128,6 +131,11 @@ typedef struct {
     int n_events;
     dtar_event events[DTAR_EVENT_LOG];
     long n_steps, n_rejected, n_rhs;
+    /* trajectory samples of dtar_simulate_record (NULL otherwise) */
+    casadi_real* rec;
+    long rec_max, rec_n;
+    int rec_per_step, rec_segment;
+    casadi_real rec_t0;
 } dtar_workspace;
 
 /* the real-time stepper's state (see dtar_rt_advance) */
@@ -164,6 +172,13 @@ int dtar_outcome_count(void);
 int dtar_simulate(dtar_workspace* ws, const dtar_options* opt, int phase,
                         const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
                         int max_events, const casadi_real* J0, int ns, casadi_real* J_out);
+/* dtar_simulate that also samples the trajectory: every phase run is one segment, its rows
+ * (NX_MAX + 3 values: segment, phase, t, x) are the phase start, per_step - 1 dense-output points
+ * inside every accepted step, every step end and the event. Rows past max_rows are counted in
+ * *n_rows but not written. */
+int dtar_simulate_record(dtar_workspace* ws, const dtar_options* opt, int phase,
+                               const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
+                               int max_events, int per_step, casadi_real* rows, long max_rows, long* n_rec);
 
 /* the i-th logged event of the last call: t_work = {t, work}, ids = {guard, phase, next_phase, outcome};
  * returns 0, or -1 when i is not logged */

@@ -30,7 +30,7 @@ extern "C" {
 #define PARKOURBOT_N_PHASES 2
 #define PARKOURBOT_N_GUARDS 4
 #define PARKOURBOT_N_SECTIONS 1
-#define PARKOURBOT_N_OUTCOMES 11
+#define PARKOURBOT_N_OUTCOMES 13
 #define PARKOURBOT_SZ_ARG 2
 #define PARKOURBOT_SZ_RES 2
 #define PARKOURBOT_SZ_IW 1
@@ -73,10 +73,12 @@ enum parkourbot_outcome {
     PARKOURBOT_FELL_BACK_TO_TAKEOFF_WALL = 4,
     PARKOURBOT_LEFT_FRICTION_CONE = 5,
     PARKOURBOT_INTEGRATION_FAILED = 6,
-    PARKOURBOT_SECTION_NOT_REACHED = 7,
-    PARKOURBOT_TOO_MANY_EVENTS = 8,
-    PARKOURBOT_INVALID_INPUT = 9,
-    PARKOURBOT_GRAZING_EVENT = 10
+    PARKOURBOT_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 7,
+    PARKOURBOT_STEP_LIMIT_REACHED = 8,
+    PARKOURBOT_SECTION_NOT_REACHED = 9,
+    PARKOURBOT_TOO_MANY_EVENTS = 10,
+    PARKOURBOT_INVALID_INPUT = 11,
+    PARKOURBOT_GRAZING_EVENT = 12
 };
 
 enum parkourbot_section {
@@ -88,7 +90,7 @@ typedef struct {
     casadi_real atol;        /* absolute tolerance */
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
-    long max_steps;          /* accepted + rejected steps per phase before integration_failed */
+    long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
 } parkourbot_options;
 
 typedef struct {
@@ -123,6 +125,7 @@ typedef struct {
     casadi_real jac[PARKOURBOT_NX_MAX * PARKOURBOT_NX_MAX];
     casadi_real jac2[PARKOURBOT_NX_MAX * PARKOURBOT_NX_MAX];
     casadi_real dg[PARKOURBOT_NX_MAX];
+    casadi_real mass[2 * 2];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -132,6 +135,11 @@ typedef struct {
     int n_events;
     parkourbot_event events[PARKOURBOT_EVENT_LOG];
     long n_steps, n_rejected, n_rhs;
+    /* trajectory samples of parkourbot_simulate_record (NULL otherwise) */
+    casadi_real* rec;
+    long rec_max, rec_n;
+    int rec_per_step, rec_segment;
+    casadi_real rec_t0;
 } parkourbot_workspace;
 
 /* the real-time stepper's state (see parkourbot_rt_advance) */
@@ -172,6 +180,13 @@ int parkourbot_outcome_count(void);
 int parkourbot_simulate(parkourbot_workspace* ws, const parkourbot_options* opt, int phase,
                         const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
                         int max_events, const casadi_real* J0, int ns, casadi_real* J_out);
+/* parkourbot_simulate that also samples the trajectory: every phase run is one segment, its rows
+ * (NX_MAX + 3 values: segment, phase, t, x) are the phase start, per_step - 1 dense-output points
+ * inside every accepted step, every step end and the event. Rows past max_rows are counted in
+ * *n_rows but not written. */
+int parkourbot_simulate_record(parkourbot_workspace* ws, const parkourbot_options* opt, int phase,
+                               const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
+                               int max_events, int per_step, casadi_real* rows, long max_rows, long* n_rec);
 
 /* The Poincare map of `section` iterated `leaps` times from section point s: p_start embeds s
  * (section_<s>_to_state), then leap i uses row min(i, n_rows - 1) of P. s_out gets the image

@@ -30,7 +30,7 @@ extern "C" {
 #define SLIP_HOPPER_N_PHASES 2
 #define SLIP_HOPPER_N_GUARDS 5
 #define SLIP_HOPPER_N_SECTIONS 1
-#define SLIP_HOPPER_N_OUTCOMES 11
+#define SLIP_HOPPER_N_OUTCOMES 13
 #define SLIP_HOPPER_SZ_ARG 2
 #define SLIP_HOPPER_SZ_RES 2
 #define SLIP_HOPPER_SZ_IW 1
@@ -71,10 +71,12 @@ enum slip_hopper_outcome {
     SLIP_HOPPER_FELL_BACKWARDS = 4,
     SLIP_HOPPER_LEFT_FRICTION_CONE = 5,
     SLIP_HOPPER_INTEGRATION_FAILED = 6,
-    SLIP_HOPPER_SECTION_NOT_REACHED = 7,
-    SLIP_HOPPER_TOO_MANY_EVENTS = 8,
-    SLIP_HOPPER_INVALID_INPUT = 9,
-    SLIP_HOPPER_GRAZING_EVENT = 10
+    SLIP_HOPPER_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 7,
+    SLIP_HOPPER_STEP_LIMIT_REACHED = 8,
+    SLIP_HOPPER_SECTION_NOT_REACHED = 9,
+    SLIP_HOPPER_TOO_MANY_EVENTS = 10,
+    SLIP_HOPPER_INVALID_INPUT = 11,
+    SLIP_HOPPER_GRAZING_EVENT = 12
 };
 
 enum slip_hopper_section {
@@ -86,7 +88,7 @@ typedef struct {
     casadi_real atol;        /* absolute tolerance */
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
-    long max_steps;          /* accepted + rejected steps per phase before integration_failed */
+    long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
 } slip_hopper_options;
 
 typedef struct {
@@ -121,6 +123,7 @@ typedef struct {
     casadi_real jac[SLIP_HOPPER_NX_MAX * SLIP_HOPPER_NX_MAX];
     casadi_real jac2[SLIP_HOPPER_NX_MAX * SLIP_HOPPER_NX_MAX];
     casadi_real dg[SLIP_HOPPER_NX_MAX];
+    casadi_real mass[2 * 2];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -130,6 +133,11 @@ typedef struct {
     int n_events;
     slip_hopper_event events[SLIP_HOPPER_EVENT_LOG];
     long n_steps, n_rejected, n_rhs;
+    /* trajectory samples of slip_hopper_simulate_record (NULL otherwise) */
+    casadi_real* rec;
+    long rec_max, rec_n;
+    int rec_per_step, rec_segment;
+    casadi_real rec_t0;
 } slip_hopper_workspace;
 
 /* the real-time stepper's state (see slip_hopper_rt_advance) */
@@ -170,6 +178,13 @@ int slip_hopper_outcome_count(void);
 int slip_hopper_simulate(slip_hopper_workspace* ws, const slip_hopper_options* opt, int phase,
                         const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
                         int max_events, const casadi_real* J0, int ns, casadi_real* J_out);
+/* slip_hopper_simulate that also samples the trajectory: every phase run is one segment, its rows
+ * (NX_MAX + 3 values: segment, phase, t, x) are the phase start, per_step - 1 dense-output points
+ * inside every accepted step, every step end and the event. Rows past max_rows are counted in
+ * *n_rows but not written. */
+int slip_hopper_simulate_record(slip_hopper_workspace* ws, const slip_hopper_options* opt, int phase,
+                               const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
+                               int max_events, int per_step, casadi_real* rows, long max_rows, long* n_rec);
 
 /* The Poincare map of `section` iterated `leaps` times from section point s: p_start embeds s
  * (section_<s>_to_state), then leap i uses row min(i, n_rows - 1) of P. s_out gets the image
