@@ -101,9 +101,9 @@ def dsac_omega_sweep(I1=1e-3, omegas=(8, 10, 12, 15, 18, 20, 22, 24, 25, 26, 27,
 
 
 if __name__ == "__main__" and "--figures" not in __import__("sys").argv:
-    parkourbot({}, 1, label="Fig 5.6a psi0=30deg zeta0=0.93 (physical dampers)")
-    parkourbot({"c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}, 1, label="Fig 5.6a with Table 5.1's printed damping values")
-    for sets, lab in (({}, "physical dampers"), ({"c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}, "printed damping")):
+    parkourbot({}, 1, label="Fig 5.6a psi0=30deg zeta0=0.93 (default: drag reading)")
+    parkourbot({"c_t": 0.0, "c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}, 1, label="Fig 5.6a with Table 5.1's printed damping values")
+    for sets, lab in (({}, "drag reading (default)"), ({"c_t": 0.0, "c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}, "printed damping")):
         parkourbot(sets, 2, [{"zeta0_hat": 0.87, "psi0": 30 * DEG}, {"zeta0_hat": 0.90, "psi0": 30 * DEG}],
                    label=f"Fig 5.6b ({lab})")
         parkourbot(sets, 4, [{"zeta0_hat": 0.90, "psi0": 30 * DEG}, {"zeta0_hat": 0.95, "psi0": 35 * DEG}],

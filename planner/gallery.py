@@ -17,7 +17,7 @@ from .model import load_model
 DSAC_GUESS = [0.4708, -2.4174, 3.4994]      # a point near the period-1 gait at I1 = 1e-3, omega = 10
 LIMP_GUESS = [-0.0303, -5.3703, 3.1069]     # near the period-2 gait at I1 = 1e-3, omega = 23.3
 PK_GUESS = [-0.4555, -0.1347]
-PK_PRINTED = {"c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}   # Table 5.1's values used as Eq 5.3's groups
+PK_PRINTED = {"c_t": 0.0, "c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}   # torque reading, Table 5.1's values as the groups
 DEG = np.pi / 180
 
 
@@ -355,8 +355,9 @@ def parkourbot_fig56(out, fast, log):
             "figure": None,
             "thesis": "max |multiplier| 0.9007 (a: period 1, psi0 = 30 deg, zeta0_hat = 0.93), 0.8652 (b: period 2, "
                       "zeta0_hat 0.87 / 0.90), 0.5746 (c: period 4, psi0 30 / 35 deg, zeta0_hat 0.90 / 0.95).",
-            "here": here + " The spec's default keeps Table 5.1's physical dampers (c_zeta = c_psi = 1, no drag); "
-                           "the drag reading is `--set c_psi=0 --set c_zeta_hat=0.4770 --set c_t_hat=0.4770`.",
+            "here": here + " The spec's default is the drag reading with the printed coefficient (c_psi = 0, "
+                           "c_zeta = c_t = 1.54 N s/m: c_zeta_hat = c_t_hat = 0.4770); the torque-damper reading "
+                           "with Table 5.1's physical values is `--set c_t=0 --set c_zeta=1 --set c_psi=1`.",
             "verdict": (f"reproduced under the drag reading: within {errs[1] * 100:.1f} % with the printed "
                         f"coefficient, to 3 digits ({errs[2] * 100:.2f} %) with two fitted coefficients for three "
                         f"numbers; the torque-damper reading is {errs[0] * 100:.0f} % off"),

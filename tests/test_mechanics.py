@@ -139,7 +139,7 @@ def test_dsac_flight_energy_and_momenta(dsac, A):
 
 @pytest.mark.parametrize("name,phase,kw", [
     ("parkourbot", "flight", {}),
-    ("parkourbot", "stance", {"c_zeta": 0.0, "c_psi": 0.0}),
+    ("parkourbot", "stance", {"c_zeta": 0.0, "c_psi": 0.0, "c_t": 0.0}),
     ("slip_hopper", "flight", {}),
     ("slip_hopper", "stance", {}),
 ])
@@ -165,7 +165,7 @@ def test_conservative_phases_conserve_energy(name, phase, kw):
 def test_parkourbot_stance_energy_decreases_at_damper_rate(parkourbot):
     """dE/dt = -(c_zeta zeta_dot^2 + c_psi psi_dot^2): the dampers' Rayleigh dissipation, 2D."""
     m = parkourbot
-    p = params(m, c_zeta=1.3, c_psi=0.02)
+    p = params(m, c_zeta=1.3, c_psi=0.02, c_t=0.0)   # the torque-damper reading
     P = dict(zip(m.param_names, p))
     x0 = np.array([0.8 * P["l0"], 0.6, 0.3, -0.8, -0.27, 0.0])
     ts = np.linspace(0, 0.15, 6)
@@ -182,7 +182,7 @@ def test_parkourbot_leg_force_and_newton(parkourbot):
     spring - axial damper along the leg and -c_psi psi_dot / zeta across it; and the body
     obeys m a = -lambda - m g j (a from the polar flow, mapped by stance_base)."""
     m = parkourbot
-    p = params(m, c_zeta=1.1, c_psi=0.05)
+    p = params(m, c_zeta=1.1, c_psi=0.05, c_t=0.0)   # the torque-damper reading
     P = dict(zip(m.param_names, p))
     r = rng(3)
     X = ca.SX.sym("x", 6)

@@ -292,7 +292,7 @@ def test_parkourbot_nondimensional_stance_is_eq_5_3_corrected(parkourbot):
     The thesis prints '-(1/zeta)(cos psi - 2 zeta' psi') - c_psi_hat psi'': the sign of the
     Coriolis term and the 1/zeta^2 of the pivot damping are missing there."""
     m = parkourbot
-    p = params(m, c_zeta=0.8, c_psi=0.03)
+    p = params(m, c_zeta=0.8, c_psi=0.03, c_t=0.0)   # the torque-damper reading
     G = dict(zip(m.group_names, m.groups(p)))
     gv = m.groups(p)
     r = rng(23)

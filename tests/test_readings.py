@@ -96,11 +96,15 @@ def test_fig_5_6_under_the_drag_reading():
     m = model("parkourbot")
     thesis = np.array([0.9007, 0.8652, 0.5746])
     drag = _fig56(m, m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770}))
-    torque = _fig56(m, m.with_params({"c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}))
+    torque = _fig56(m, m.with_params({"c_t": 0.0, "c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}))
     # the drag reading with the printed coefficient is within 0.3 % of all three printed
     # multipliers; the torque reading with the printed values is 2.6-10 % off
     assert np.max(np.abs(drag - thesis) / thesis) < 3e-3
     assert np.max(np.abs(torque - thesis) / thesis) > 2e-2
+    # the drag reading is the spec's default: the thesis's values give the thesis's numbers
+    default = _fig56(m, m.default_params())
+    assert np.max(np.abs(default - thesis) / thesis) < 3e-3
+    assert np.allclose(default, drag, rtol=1e-3)
 
 
 # -- the DTAR's eccentric force direction in the jammed pose -------------------------------------

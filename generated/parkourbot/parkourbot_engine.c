@@ -259,11 +259,11 @@ const casadi_real parkourbot_param_defaults[PARKOURBOT_NP] = {
     0.54,
     525.0,
     0.98,
-    1.0,
-    1.0,
+    1.54,
+    0.0,
     0.5235987755982988,
     0.93,
-    0.0
+    1.54
 };
 const char* const parkourbot_phase_names[PARKOURBOT_N_PHASES] = {
     "flight",

@@ -13,11 +13,11 @@
 #define PARKOURBOT_P_d 2 /* m: wall width (distance between the walls) */
 #define PARKOURBOT_P_k 3 /* N/m: leg spring stiffness */
 #define PARKOURBOT_P_g 4 /* m/s^2: gravitational acceleration (air table) */
-#define PARKOURBOT_P_c_zeta 5 /* N*s/m: leg damping coefficient */
-#define PARKOURBOT_P_c_psi 6 /* N*m*s: pivot damping coefficient (Table 5.1 prints the unit Ns) */
+#define PARKOURBOT_P_c_zeta 5 /* N*s/m: radial drag along the leg (Table 5.1 prints 1 and the group 0.4770 = c/sqrt(g/l0): 1 per kg of the 1.54 kg body) */
+#define PARKOURBOT_P_c_psi 6 /* N*m*s: torque damper at the pivot (the torque-damper reading of Eq 5.3; Table 5.1 prints 1 with the unit Ns; off in the drag reading) */
 #define PARKOURBOT_P_psi0 7 /* rad: leg angle at touch-down (30 deg, Fig 5.6a) */
 #define PARKOURBOT_P_zeta0_hat 8 /* 1: leg length at touch-down over l0 (retraction, energy input) */
-#define PARKOURBOT_P_c_t 9 /* N*s/m: linear drag on the body's velocity across the leg (Eq 5.3's reading of -c_psi_hat psi_hat'; 0: the torque damper c_psi only) */
+#define PARKOURBOT_P_c_t 9 /* N*s/m: linear drag on the body's velocity across the leg (the drag reading of Eq 5.3's -c_psi_hat psi_hat'; 1.54 gives c_t_hat = 0.4770 = c/sqrt(g/l0) with Table 5.1's c = 1, which reproduces Fig 5.6) */
 
 static const double parkourbot_default_params[PARKOURBOT_N_PARAMS] = {
     1.54, /* m */
@@ -25,11 +25,11 @@ static const double parkourbot_default_params[PARKOURBOT_N_PARAMS] = {
     0.54, /* d */
     525.0, /* k */
     0.98, /* g */
-    1.0, /* c_zeta */
-    1.0, /* c_psi */
+    1.54, /* c_zeta */
+    0.0, /* c_psi */
     0.5235987755982988, /* psi0 */
     0.93, /* zeta0_hat */
-    0.0 /* c_t */
+    1.54 /* c_t */
 };
 
 #define PARKOURBOT_FLIGHT_NX 4
