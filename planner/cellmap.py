@@ -1,0 +1,411 @@
+"""Basins of attraction by modified simple cell mapping (thesis Sec 3.2.6, Hsu 1987), checked
+against the true map.
+
+A grid over a region of a 1-D or 2-D chart of a Poincare section; each cell's centre is mapped
+`maps` times (one batch_map call for the whole grid) and points to the cell of its image. One
+sink cell takes every failure (named outcome) and every image that leaves the grid. Periodic
+groups of the pointer graph are its attracting components (networkx); the basin of a group is
+every cell whose pointer chain ends in it.
+
+A pointer cycle is only a candidate: the raw cell mapping can show a cycle where the true map
+has no attractor (a slow drift, a saddle, a cell too coarse). Every group is checked against
+the true map: iterate from its centre, detect the period q, Newton on P^q (shooting, exact
+multipliers, planner.poincare.find_fixed_point). Groups without a stable orbit are spurious and
+go to the sink; groups that converge to one true attractor are merged into it.
+
+Charts. A section of dimension 1 or 2 is its own chart. A section of dimension 3 whose points
+lie on a 2-D surface (the DSAC release section: lambda_n = 0 in (theta, theta_dot, tau)) is
+charted by two of its coordinates; the third is solved from the section's guard = 0, taking the
+root that crosses the way the guard fires, nearest a reference value (`ref`). The chosen chart
+(kept coordinates, solved coordinate, reference) is part of every result.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+from scipy import ndimage, optimize
+
+from .batch import batch_map
+from .model import Model, ModelError
+from .poincare import NoOrbit, Section, _height, find_fixed_point
+
+
+# -- grids ------------------------------------------------------------------------------------
+@dataclass
+class Grid:
+    lo: np.ndarray
+    hi: np.ndarray
+    shape: tuple
+
+    def __post_init__(self):
+        self.lo = np.asarray(self.lo, float).ravel()
+        self.hi = np.asarray(self.hi, float).ravel()
+        self.shape = tuple(int(n) for n in self.shape)
+        if not (len(self.lo) == len(self.hi) == len(self.shape)) or len(self.shape) not in (1, 2):
+            raise ModelError(f"a grid needs 1 or 2 dimensions with matching region bounds, got "
+                             f"{len(self.shape)} cells counts for {len(self.lo)} bounds")
+        if not (np.all(np.isfinite(self.lo)) and np.all(np.isfinite(self.hi)) and np.all(self.hi > self.lo)):
+            raise ModelError(f"region bounds must be finite with lo < hi, got {self.lo.tolist()} .. {self.hi.tolist()}")
+        if min(self.shape) < 2:
+            raise ModelError(f"a grid needs at least 2 cells per dimension, got {self.shape}")
+
+    @property
+    def ndim(self):
+        return len(self.shape)
+
+    @property
+    def size(self):
+        return int(np.prod(self.shape))
+
+    @property
+    def cell(self):
+        return (self.hi - self.lo) / np.array(self.shape)
+
+    def centres(self):
+        axes = [self.lo[i] + (np.arange(n) + 0.5) * self.cell[i] for i, n in enumerate(self.shape)]
+        mesh = np.meshgrid(*axes, indexing="ij")
+        return np.stack([m.ravel() for m in mesh], axis=1)
+
+    def index(self, pts):
+        """Flat cell index of each point (rows), -1 outside the grid or not finite."""
+        pts = np.atleast_2d(np.asarray(pts, float))
+        ijk = np.floor((pts - self.lo) / self.cell).astype(float)
+        ok = np.all(np.isfinite(pts), axis=1) & np.all((ijk >= 0) & (ijk < np.array(self.shape)), axis=1)
+        out = np.full(len(pts), -1, dtype=int)
+        if np.any(ok):
+            out[ok] = np.ravel_multi_index(tuple(ijk[ok].astype(int).T), self.shape)
+        return out
+
+    def to_dict(self):
+        return {"lo": self.lo.tolist(), "hi": self.hi.tolist(), "shape": list(self.shape)}
+
+
+def parse_grid(text: str, ndim: int):
+    """'30x30' -> (30, 30); '40' -> (40,) for a 1-D chart."""
+    try:
+        shape = tuple(int(v) for v in str(text).lower().split("x"))
+    except ValueError:
+        raise ModelError(f"--grid expects cell counts like 30x30, got '{text}'") from None
+    if len(shape) == 1 and ndim == 2:
+        shape = shape * 2
+    if len(shape) != ndim:
+        raise ModelError(f"--grid '{text}' has {len(shape)} dimensions, the chart has {ndim}")
+    if min(shape) < 2 or max(shape) > 2000:
+        raise ModelError(f"--grid cell counts must be between 2 and 2000, got '{text}'")
+    return shape
+
+
+# -- charts -------------------------------------------------------------------------------------
+class Chart:
+    """The coordinates a grid lives in: a section of dimension 1-2 itself, or two coordinates
+    of a 3-D section whose points lie on its guard's surface."""
+
+    def __init__(self, model: Model, section: str, keep=None, solve=None, ref=None):
+        self.model = model
+        self.section = Section(model, section)
+        names = self.section.state_names
+        if keep is None:
+            if len(names) > 2:
+                raise ModelError(f"section {section} of {model.name} has {len(names)} coordinates "
+                                 f"({', '.join(names)}): name two to keep (--chart)")
+            keep = list(names)
+        keep = list(keep)
+        for n in keep:
+            if n not in names:
+                raise ModelError(f"section {section} has no coordinate '{n}' (valid: {', '.join(names)})")
+        rest = [n for n in names if n not in keep]
+        if len(rest) > 1 or len(keep) not in (1, 2):
+            raise ModelError(f"a chart keeps 1 or 2 coordinates of section {section} and solves at most one")
+        if rest and solve is not None and solve != rest[0]:
+            raise ModelError(f"the chart solves '{rest[0]}', not '{solve}'")
+        self.keep = keep
+        self.solve = rest[0] if rest else None
+        self.keep_index = [names.index(n) for n in keep]
+        self.solve_index = names.index(self.solve) if self.solve else None
+        if self.solve is not None:
+            if self.section.angle_index != self.solve_index:
+                raise ModelError(f"the solved coordinate {self.solve} must be the model's clock")
+            self.ref = math.pi if ref is None else float(ref)
+            self.guard = model.f(f"guard_{self.section.guard}")
+            self.direction = model.desc["guards"][self.section.guard]["direction"]
+        else:
+            self.ref = None
+
+    @property
+    def ndim(self):
+        return len(self.keep)
+
+    def describe(self):
+        d = {"name": self.section.name, "chart": self.keep}
+        if self.solve:
+            d.update({"solved": self.solve, "from_guard": self.section.guard, "reference": self.ref})
+        return d
+
+    def project(self, S):
+        S = np.atleast_2d(np.asarray(S, float))
+        return S[:, self.keep_index]
+
+    def lift(self, C, p, samples=96):
+        """Section points of chart points (rows); NaN rows where the guard has no root."""
+        C = np.atleast_2d(np.asarray(C, float))
+        ns = len(self.section.state_names)
+        S = np.full((len(C), ns), np.nan)
+        S[:, self.keep_index] = C
+        if self.solve is None:
+            return S
+        period = self.section.period
+        taus = self.ref - period / 2 + period * np.arange(samples + 1) / samples
+        pts = np.repeat(S, len(taus), axis=0)
+        pts[:, self.solve_index] = np.tile(taus, len(C))
+        # guard values of every (point, tau) pair in one CasADi call
+        nx_ = len(self.model.phase_state(self.section.phase))
+        X = np.array(self.section.to_state.map(len(pts))(pts.T, np.repeat(np.asarray(p)[:, None], len(pts), 1)))
+        G = np.array(self.guard.map(len(pts))(X.reshape(nx_, -1), np.repeat(np.asarray(p)[:, None], len(pts), 1))).ravel()
+        G = G.reshape(len(C), len(taus))
+
+        def g_at(c_row, tau):
+            s = c_row.copy()
+            s[self.solve_index] = tau
+            return float(self.guard(np.array(self.section.to_state(s, p)).ravel(), p))
+
+        for i in range(len(C)):
+            gi = G[i]
+            sgn = np.sign(gi[1:]) * np.sign(gi[:-1])
+            cands = [k for k in np.nonzero(sgn < 0)[0] if self.direction * (gi[k + 1] - gi[k]) > 0]
+            if not cands:
+                continue
+            k = min(cands, key=lambda k: abs(0.5 * (taus[k] + taus[k + 1]) - self.ref))
+            tau = optimize.brentq(lambda t: g_at(S[i], t), taus[k], taus[k + 1], xtol=1e-13)
+            S[i, self.solve_index] = tau
+        return _wrap_rows(self.section, S)
+
+    def default_region(self, p):
+        box = self.model.functions.get(f"section_{self.section.name}_search_box")
+        if box is None:
+            raise ModelError(f"section {self.section.name} has no search box: give --region")
+        lo, hi = (np.array(v).ravel() for v in box(p))
+        return lo[self.keep_index], hi[self.keep_index]
+
+
+def _wrap_rows(section, S):
+    out = S.copy()
+    ok = np.all(np.isfinite(S), axis=1)
+    out[ok] = np.array([section.wrap(s) for s in S[ok]])
+    return out
+
+
+# -- cell mapping -------------------------------------------------------------------------------
+@dataclass
+class CellMap:
+    grid: Grid
+    maps: int
+    pointer: np.ndarray          # (ncells,), value ncells = the sink
+    sink_outcomes: dict          # outcome name -> number of cells mapped to the sink by it
+    groups: list                 # list of arrays of cells (periodic groups, the sink excluded)
+    group_of: np.ndarray         # (ncells,), index of the group the chain ends in, -1: the sink
+    steps: np.ndarray            # (ncells,), pointer steps to reach the group
+    engine: str
+    n_maps: int                  # section maps computed
+
+
+def cell_map(chart: Chart, p, grid: Grid, maps: int = 10, strict_entry=True, progress=None) -> CellMap:
+    """Pointers of every cell after `maps` section maps, and the groups of the pointer graph."""
+    model = chart.model
+    centres = grid.centres()
+    S = chart.lift(centres, p)
+    n = grid.size
+    ok = np.all(np.isfinite(S), axis=1)
+    pointer = np.full(n, n, dtype=int)
+    outcomes = {}
+    if not np.all(ok):
+        outcomes["not_on_section"] = int(np.sum(~ok))
+    engine = "none"
+    if np.any(ok):
+        res = batch_map(model, chart.section, S[ok], p, leaps=maps, strict_entry=strict_entry, progress=progress)
+        engine = res.engine
+        img = grid.index(chart.project(res.images))
+        idx = np.nonzero(ok)[0]
+        for i, o, c in zip(idx, res.outcomes, img):
+            if o != "completed":
+                outcomes[o] = outcomes.get(o, 0) + 1
+            elif c < 0:
+                outcomes["left_the_grid"] = outcomes.get("left_the_grid", 0) + 1
+            else:
+                pointer[i] = c
+    groups, group_of, steps = unravel(pointer)
+    return CellMap(grid, maps, pointer, outcomes, groups, group_of, steps, engine, int(np.sum(ok)) * maps)
+
+
+def unravel(pointer):
+    """Periodic groups of a pointer graph (value len(pointer) is the sink), the group each
+    cell's chain ends in (-1 for the sink) and the number of steps to reach it."""
+    n = len(pointer)
+    G = nx.DiGraph()
+    G.add_nodes_from(range(n + 1))
+    G.add_edges_from((i, int(pointer[i])) for i in range(n))
+    G.add_edge(n, n)
+    groups = [np.array(sorted(c)) for c in nx.attracting_components(G) if n not in c]
+    groups.sort(key=lambda c: int(c[0]))
+    group_of = np.full(n, -1, dtype=int)
+    steps = np.zeros(n, dtype=int)
+    R = G.reverse(copy=False)
+    for k, c in enumerate(groups):
+        dist = nx.multi_source_dijkstra_path_length(R, set(int(v) for v in c))
+        for v, d in dist.items():
+            if v < n:
+                group_of[v] = k
+                steps[v] = int(d)
+    return groups, group_of, steps
+
+
+# -- the true-map check -------------------------------------------------------------------------
+@dataclass
+class Attractor:
+    period: int
+    points: np.ndarray           # (period, ns) section points
+    chart_points: np.ndarray     # (period, ndim)
+    multipliers: np.ndarray
+    climb_per_leap: float
+    leap_time: float             # mean duration of one leap [s]
+    work_per_leap: float         # motor work per leap [J]
+    groups: list = field(default_factory=list)   # indices of the cell-map groups merged into it
+
+    @property
+    def max_abs_multiplier(self):
+        return float(np.max(np.abs(self.multipliers))) if len(self.multipliers) else 0.0
+
+
+def detect_period(chart, orbit_pts, tol, max_period=8):
+    """Smallest q with the last iterate within tol (per chart coordinate) of the one q before."""
+    C = chart.project(orbit_pts)
+    for q in range(1, max_period + 1):
+        if len(C) > q and np.all(np.abs(C[-1] - C[-1 - q]) <= tol):
+            return q
+    return None
+
+
+def check_groups(chart: Chart, p, cm: CellMap, iterations=60, strict_entry=True, max_period=8):
+    """True attractors behind the cell map's groups; (attractors, spurious group indices, notes)."""
+    model = chart.model
+    grid = cm.grid
+    if not cm.groups:
+        return [], [], {}
+    starts = chart.lift(grid.centres()[[int(g[0]) for g in cm.groups]], p)
+    path = [starts]
+    S = starts
+    for _ in range(iterations):
+        S = batch_map(model, chart.section, S, p, leaps=1, strict_entry=strict_entry).images
+        path.append(S)
+    path = np.stack(path, axis=1)          # (groups, iterations+1, ns)
+    tol = 1e-6 * np.maximum(np.abs(grid.hi - grid.lo), 1e-12)
+    attractors, spurious, notes = [], [], {}
+    for k in range(len(cm.groups)):
+        tr = path[k]
+        if not np.all(np.isfinite(tr[-1])):
+            spurious.append(k)
+            notes[k] = "the true map fails from this group"
+            continue
+        q = detect_period(chart, tr, np.maximum(tol * 1e3, 0.05 * grid.cell), max_period)
+        if q is None:
+            spurious.append(k)
+            notes[k] = f"the true map does not settle to a period <= {max_period} in {iterations} iterations"
+            continue
+        # merge: an attractor already found with this point on its orbit
+        ck = chart.project(tr[-1:])[0]
+        same = [a for a in attractors if a.period == q and
+                np.min(np.max(np.abs(a.chart_points - ck) / grid.cell, axis=1)) < 0.5]
+        if same:
+            same[0].groups.append(k)
+            continue
+        try:
+            orb = find_fixed_point(model, chart.section.name, p, period=q, guesses=[tr[-1]], warmup=0,
+                                   strict_entry=strict_entry)
+        except NoOrbit as exc:
+            spurious.append(k)
+            notes[k] = f"no period-{q} orbit near the group: {exc}"
+            continue
+        if not orb.stable:
+            spurious.append(k)
+            notes[k] = f"the period-{q} orbit is unstable (max |multiplier| {orb.max_abs_multiplier:.3f})"
+            continue
+        pts = np.array(orb.points)
+        cp = chart.project(pts)
+        if np.any(grid.index(cp) < 0):
+            spurious.append(k)
+            notes[k] = "outside_region: the true attractor lies outside the region"
+            continue
+        same = [a for a in attractors if a.period == orb.period and
+                np.min(np.max(np.abs(a.chart_points - cp[0]) / grid.cell, axis=1)) < 1e-3]
+        if same:
+            same[0].groups.append(k)
+            continue
+        leap_time = (orb.flight_time + orb.stance_time)
+        attractors.append(Attractor(orb.period, pts, cp, np.asarray(orb.multipliers), float(orb.climb_per_leap),
+                                    float(leap_time), float(orb.work / orb.period), [k]))
+    return attractors, spurious, notes
+
+
+# -- basins and erosion -------------------------------------------------------------------------
+def disk(radius: int, ndim: int):
+    r = int(radius)
+    ax = np.arange(-r, r + 1)
+    mesh = np.meshgrid(*([ax] * ndim), indexing="ij")
+    return sum(m ** 2 for m in mesh) <= r * r
+
+
+def erode(mask, radius):
+    """Erode a basin mask by a radius in cells; outside the grid counts as outside the basin."""
+    mask = np.asarray(mask, bool)
+    if radius <= 0:
+        return mask.copy()
+    return ndimage.binary_erosion(mask, structure=disk(radius, mask.ndim), border_value=0)
+
+
+def margin_at(mask, cell_index):
+    """Distance in cells from a cell of the mask to the nearest cell outside it (the grid's
+    border counts as outside); 0 when the cell is outside the mask."""
+    mask = np.asarray(mask, bool)
+    if cell_index < 0 or not mask.ravel()[cell_index]:
+        return 0.0
+    padded = np.pad(mask, 1, constant_values=False)
+    dist = ndimage.distance_transform_edt(padded)[tuple(slice(1, -1) for _ in range(mask.ndim))]
+    return float(dist.ravel()[cell_index])
+
+
+@dataclass
+class Basins:
+    chart: Chart
+    cellmap: CellMap
+    attractors: list
+    label: np.ndarray            # (ncells,) attractor index of each cell, -1: the sink
+    spurious: list
+    notes: dict
+
+    def mask(self, k):
+        return (self.label == k).reshape(self.cellmap.grid.shape)
+
+
+def basins(chart: Chart, p, grid: Grid, maps=10, strict_entry=True, progress=None, iterations=60):
+    """Cell mapping, the true-map check of every group, merged basins (see the module doc)."""
+    cm = cell_map(chart, p, grid, maps, strict_entry, progress)
+    atts, spurious, notes = check_groups(chart, p, cm, iterations=iterations, strict_entry=strict_entry)
+    label = np.full(grid.size, -1, dtype=int)
+    for a_idx, a in enumerate(atts):
+        for k in a.groups:
+            label[cm.group_of == k] = a_idx
+    # largest basin first: the node's attractor
+    sizes = [int(np.sum(label == i)) for i in range(len(atts))]
+    order = sorted(range(len(atts)), key=lambda i: -sizes[i])
+    remap = {old: new for new, old in enumerate(order)}
+    label = np.array([remap.get(v, -1) for v in label], dtype=int)
+    atts = [atts[i] for i in order]
+    return Basins(chart, cm, atts, label, spurious, notes)
+
+
+def height_of_section_point(chart: Chart, s, p):
+    """Height of the base at a section point (0 for sections that drop y)."""
+    x = np.array(chart.section.to_state(s, p)).ravel()
+    return _height(chart.model, chart.section.phase, x, p)
