@@ -1,0 +1,382 @@
+"""Algorithm 1 (thesis Sec 6.2): the transition graph over (controller value, terrain value).
+
+Nodes: one per (controller, terrain) pair, each with its basins (planner.cellmap, one task per
+node: planner.tasks runs them locally or on Dask, with a resumable cache) and its attractor
+(the true attractor with the largest basin). Edges:
+
+- controlled (same terrain, new controller): every point of the node's attractor lies in the
+  target's eroded basin;
+- passive (same controller, new terrain): the attractor mapped once with the new terrain's
+  parameters (Fig 6.7) lies in the target's eroded basin.
+
+Edge margin: the distance (in cells) from the point's cell to the eroded basin's edge, the
+smallest over the attractor's points. `check="simulation"` iterates the true map from every
+switched state (every candidate pair, not only the cell edges) and keeps the edges whose run
+converges to the target's attractor: it confirms the cell edges and finds those the cell
+mapping missed; the graph then holds the simulated edges, each marked with how it was found.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+
+from .batch import batch_map
+from .cellmap import Attractor, Chart, Grid, basins, erode, margin_at
+from .model import Model, ModelError, load_model, parse_value
+from .progress import Progress
+from .tasks import run_tasks
+
+
+def fmt(v: float) -> str:
+    return f"{v:.6g}"
+
+
+def node_id(cname, cval, tname, tval):
+    return f"{cname}={fmt(cval)},{tname}={fmt(tval)}"
+
+
+# -- the per-node task (runs in workers: plain data in, plain data out) -------------------------
+def node_task(task: dict) -> dict:
+    t0 = time.perf_counter()
+    m = load_model(task["model"], root=task.get("root"))
+    p = np.asarray(task["params"], float)
+    chart = Chart(m, task["section"], keep=task.get("keep"), ref=task.get("ref"))
+    g = task["grid"]
+    grid = Grid(g["lo"], g["hi"], g["shape"])
+    b = basins(chart, p, grid, maps=task["maps"], strict_entry=task["strict_entry"],
+               iterations=task.get("iterations", 60))
+    return {
+        "label": b.label.tolist(),
+        "steps": b.cellmap.steps.tolist(),
+        "attractors": [attractor_to_dict(a) for a in b.attractors],
+        "groups": len(b.cellmap.groups),
+        "spurious": list(b.spurious),
+        "notes": {str(k): v for k, v in b.notes.items()},
+        "sink_outcomes": b.cellmap.sink_outcomes,
+        "engine": b.cellmap.engine,
+        "maps": b.cellmap.n_maps,
+        "seconds": time.perf_counter() - t0,
+    }
+
+
+def attractor_to_dict(a: Attractor):
+    return {"period": a.period, "points": np.asarray(a.points).tolist(),
+            "chart_points": np.asarray(a.chart_points).tolist(),
+            "multipliers": [[float(np.real(mu)), float(np.imag(mu))] for mu in a.multipliers],
+            "max_abs_multiplier": a.max_abs_multiplier, "climb_per_leap": a.climb_per_leap,
+            "leap_time": a.leap_time, "work_per_leap": a.work_per_leap, "groups": list(a.groups)}
+
+
+# -- the graph ------------------------------------------------------------------------------------
+@dataclass
+class Node:
+    id: str
+    controller: float
+    terrain: float
+    params: np.ndarray
+    result: dict
+    erosion: int
+    grid: Grid
+
+    @property
+    def attractor(self):
+        a = self.result["attractors"]
+        return a[0] if a else None
+
+    @property
+    def label(self):
+        return np.asarray(self.result["label"], int)
+
+    def basin(self, eroded=True):
+        mask = (self.label == 0).reshape(self.grid.shape) if self.attractor else np.zeros(self.grid.shape, bool)
+        return erode(mask, self.erosion) if eroded else mask
+
+    @property
+    def reason(self):
+        r = self.result
+        if r["attractors"]:
+            return None
+        if not r["groups"]:
+            outs = ", ".join(f"{k} {v}" for k, v in sorted(r["sink_outcomes"].items(), key=lambda kv: -kv[1]))
+            return f"every cell maps to the sink ({outs})"
+        notes = sorted(set(r["notes"].values()))
+        return f"{r['groups']} periodic group(s) of the cell map, none an attractor of the true map: " + "; ".join(notes)
+
+    def leaps_to_converge(self):
+        """Median over the basin of pointer steps x maps per step (the cell-map estimate)."""
+        if not self.attractor:
+            return None
+        st = np.asarray(self.result["steps"])[self.label == 0]
+        return int(np.median(st)) * self.maps if len(st) else None
+
+    maps: int = 1
+
+
+@dataclass
+class TransitionGraph:
+    model: Model
+    chart: Chart
+    grid: Grid
+    controller: str
+    terrain: str
+    controllers: list
+    terrains: list
+    nodes: list
+    G: nx.DiGraph
+    settings: dict
+    maps: int
+    erosion: int
+    strict_entry: bool
+    stats: dict = field(default_factory=dict)
+
+    def node(self, nid) -> Node:
+        for n in self.nodes:
+            if n.id == nid:
+                return n
+        raise ModelError(f"no node {nid} in the graph (nodes: {', '.join(n.id for n in self.nodes)})")
+
+    def find(self, cval, tval) -> Node:
+        for n in self.nodes:
+            if abs(n.controller - cval) <= 1e-9 * max(1, abs(cval)) and abs(n.terrain - tval) <= 1e-9 * max(1, abs(tval)):
+                return n
+        raise ModelError(f"node {node_id(self.controller, cval, self.terrain, tval)} is not in the graph: "
+                         f"{self.controller} in {{{', '.join(fmt(v) for v in self.controllers)}}}, "
+                         f"{self.terrain} in {{{', '.join(fmt(v) for v in self.terrains)}}}")
+
+    def to_dict(self, full=False):
+        nodes = []
+        for n in self.nodes:
+            a = n.attractor
+            d = {"id": n.id, "controller": n.controller, "terrain": n.terrain,
+                 "gait": None if a is None else {
+                     "period": a["period"], "section_point": a["points"][0], "points": a["points"],
+                     "max_abs_multiplier": a["max_abs_multiplier"], "multipliers": a["multipliers"],
+                     "climb_per_leap": a["climb_per_leap"], "leap_time": a["leap_time"],
+                     "work_per_leap": a["work_per_leap"], "leaps_to_converge": n.leaps_to_converge()},
+                 "reason": n.reason,
+                 "basin_cells": int(np.sum(n.basin(eroded=False))),
+                 "eroded_basin_cells": int(np.sum(n.basin())),
+                 "attractors": len(n.result["attractors"]),
+                 "spurious_groups": len(n.result["spurious"])}
+            if full:
+                d["params"] = [float(v) for v in n.params]
+                d["result"] = n.result
+            nodes.append(d)
+        edges = [{"from": u, "to": v, **{k: val for k, val in e.items()}} for u, v, e in self.G.edges(data=True)]
+        return {"model": self.model.name, "controller": self.controller, "terrain": self.terrain,
+                "controllers": self.controllers, "terrains": self.terrains, "settings": self.settings,
+                "nodes": nodes, "edges": edges, "section": self.chart.describe(),
+                "grid": {**self.grid.to_dict(), "maps": self.maps, "erosion": self.erosion},
+                "strict_entry": self.strict_entry, "stats": self.stats}
+
+    def write(self, path):
+        path = str(path)
+        if path.endswith(".graphml"):
+            H = nx.DiGraph()
+            for n in self.to_dict()["nodes"]:
+                H.add_node(n["id"], **{k: (json.dumps(v) if isinstance(v, (dict, list)) or v is None else v)
+                                       for k, v in n.items() if k != "id"})
+            for u, v, e in self.G.edges(data=True):
+                H.add_edge(u, v, **{k: (json.dumps(val) if isinstance(val, (dict, list)) or val is None else val)
+                                    for k, val in e.items()})
+            nx.write_graphml(H, path)
+        else:
+            with open(path, "w") as fh:
+                json.dump(self.to_dict(full=True), fh)
+
+
+def _region(chart, plist, region):
+    if region is not None:
+        lo, hi = region
+        return np.asarray(lo, float), np.asarray(hi, float)
+    los, his = zip(*(chart.default_region(p) for p in plist))
+    return np.min(los, axis=0), np.max(his, axis=0)
+
+
+def build_graph(model: Model, section: str, controller, terrain, settings=None, grid_shape=(30, 30), region=None,
+                maps=10, erosion=1, check=None, scheduler=None, workers=None, cache=None, keep=None, ref=None,
+                strict_entry=True, iterations=60, sim_leaps=40, root=None, progress=True):
+    """controller, terrain: (NAME, [values]). Returns a TransitionGraph (see the module doc)."""
+    t0 = time.perf_counter()
+    settings = dict(settings or {})
+    cname, cvals = controller
+    tname, tvals = terrain
+    valid = model.param_names + model.group_names
+    for what, name in (("controller", cname), ("terrain", tname)):
+        if name not in valid:
+            raise ModelError(f"unknown {what} parameter '{name}' for model {model.name} (valid: {', '.join(valid)})")
+    if cname == tname:
+        raise ModelError("the controller and the terrain must be different parameters")
+    cvals = [parse_value(cname, v) for v in cvals]
+    tvals = [parse_value(tname, v) for v in tvals]
+    for what, vals in (("controller", cvals), ("terrain", tvals)):
+        if len(set(vals)) != len(vals) or not vals:
+            raise ModelError(f"the {what} values must be distinct and at least one, got {vals}")
+    if check not in (None, "cells", "simulation"):
+        raise ModelError(f"unknown check '{check}' (valid: cells, simulation)")
+    base = model.with_params(settings)
+    chart = Chart(model, section, keep=keep, ref=ref)
+    pairs = [(c, t) for t in tvals for c in cvals]
+    plist = [model.with_params({cname: c, tname: t}, base=base) for c, t in pairs]
+    lo, hi = _region(chart, plist, region)
+    if len(lo) != chart.ndim:
+        raise ModelError(f"--region needs {chart.ndim} ranges ({', '.join(chart.keep)}), got {len(lo)}")
+    grid = Grid(lo, hi, grid_shape)
+    tasks = [{"model": model.name, "root": None if root is None else str(root), "params": [float(v) for v in p],
+              "section": section, "keep": chart.keep if chart.solve else None, "ref": chart.ref,
+              "grid": grid.to_dict(), "maps": int(maps), "strict_entry": bool(strict_entry),
+              "iterations": int(iterations)} for p in plist]
+    with Progress(len(tasks), f"basins of {len(tasks)} nodes", ) as bar:
+        results = run_tasks(node_task, tasks, scheduler=scheduler, workers=workers, cache=cache,
+                            progress=bar if progress else None)
+    nodes = [Node(node_id(cname, c, tname, t), c, t, p, r, int(erosion), grid, maps=int(maps))
+             for (c, t), p, r in zip(pairs, plist, results)]
+    G = nx.DiGraph()
+    for n in nodes:
+        G.add_node(n.id)
+    tg = TransitionGraph(model, chart, grid, cname, tname, cvals, tvals, nodes, G, settings, int(maps), int(erosion),
+                         bool(strict_entry))
+    cells = cell_edges(tg)
+    sim = simulated_edges(tg, leaps=sim_leaps) if check == "simulation" else None
+    _assemble(tg, cells, sim)
+    outside = [n.id for n in nodes if any("outside_region" in v for v in n.result["notes"].values())]
+    if region is not None and outside and not any(n.attractor for n in nodes):
+        raise ModelError(f"the region {lo.tolist()} .. {hi.tolist()} does not contain the attractor of "
+                         f"{', '.join(outside)}: widen --region")
+    tg.stats = {"maps": int(sum(r["maps"] for r in results)) + tg.stats.get("sim_maps", 0),
+                "seconds": round(time.perf_counter() - t0, 3),
+                "basin_seconds": round(sum(r["seconds"] for r in results), 3),
+                "engine": sorted({r["engine"] for r in results}),
+                "nodes_with_gait": sum(1 for n in nodes if n.attractor),
+                "edges_by_cells": len(cells), **({} if sim is None else {
+                    "edges_by_simulation": len(sim),
+                    "edges_by_both": len(set(cells) & set(sim)),
+                    "edges_cells_only": len(set(cells) - set(sim)),
+                    "edges_simulation_only": len(set(sim) - set(cells))}),
+                "regions_missing_attractor": outside}
+    return tg
+
+
+def _candidates(tg):
+    by = {(n.controller, n.terrain): n for n in tg.nodes}
+    out = []
+    for n in tg.nodes:
+        if not n.attractor:
+            continue
+        for c in tg.controllers:
+            if c != n.controller and by[(c, n.terrain)].attractor:
+                out.append((n, by[(c, n.terrain)], "controlled"))
+        for t in tg.terrains:
+            if t != n.terrain and by[(n.controller, t)].attractor:
+                out.append((n, by[(n.controller, t)], "passive"))
+    return out
+
+
+def cell_edges(tg):
+    """{(from, to): attributes} of Algorithm 1 on the eroded basins."""
+    cands = _candidates(tg)
+    edges = {}
+    passive = [(s, d) for s, d, k in cands if k == "passive"]
+    # the passive switch: the attractor's points mapped once with the new terrain (Fig 6.7)
+    mapped = {}
+    if passive:
+        S = np.concatenate([np.asarray(s.attractor["points"]) for s, _d in passive])
+        P = np.concatenate([np.repeat(d.params[None, :], s.attractor["period"], 0) for s, d in passive])
+        res = batch_map(tg.model, tg.chart.section, S, P, leaps=1, strict_entry=tg.strict_entry)
+        tg.stats["passive_maps"] = len(S)
+        k = 0
+        for s, d in passive:
+            q = s.attractor["period"]
+            mapped[(s.id, d.id)] = tg.chart.project(res.images[k:k + q])
+            k += q
+    for s, d, kind in cands:
+        pts = mapped[(s.id, d.id)] if kind == "passive" else np.asarray(s.attractor["chart_points"])
+        cells = tg.grid.index(pts)
+        eroded = d.basin()
+        if np.all(cells >= 0) and np.all(eroded.ravel()[cells]):
+            steps = np.asarray(d.result["steps"])[cells]
+            edges[(s.id, d.id)] = {"kind": kind, "margin": min(margin_at(eroded, c) for c in cells),
+                                   "leaps_estimate": int(np.max(steps)) * tg.maps + 1}
+    return edges
+
+
+def simulated_edges(tg, leaps=40):
+    """{(from, to): attributes} of the candidate switches whose true-map run from the switched
+    state converges to the target's attractor (within half a cell, and stays)."""
+    cands = _candidates(tg)
+    if not cands:
+        return {}
+    S = np.array([np.asarray(s.attractor["points"][0]) for s, _d, _k in cands])
+    P = np.array([d.params for _s, d, _k in cands])
+    path = [tg.chart.project(S)]
+    ok = np.ones(len(S), bool)
+    with Progress(leaps, f"simulating {len(S)} switches") as bar:
+        for _ in range(leaps):
+            res = batch_map(tg.model, tg.chart.section, S, P, leaps=1, strict_entry=tg.strict_entry)
+            ok &= res.ok
+            S = np.where(np.isfinite(res.images), res.images, S)
+            path.append(tg.chart.project(S))
+            bar.step()
+    tg.stats["sim_maps"] = len(cands) * leaps
+    path = np.stack(path, axis=1)
+    edges = {}
+    half = 0.5 * tg.grid.cell
+    for i, (s, d, kind) in enumerate(cands):
+        if not ok[i]:
+            continue
+        att = np.asarray(d.attractor["chart_points"])
+        near = np.array([np.min(np.max(np.abs(att - c) / half, axis=1)) <= 1.0 for c in path[i]])
+        if not near[-1]:
+            continue
+        first = len(near) - int(np.argmin(near[::-1])) if not np.all(near) else 0
+        edges[(s.id, d.id)] = {"kind": kind, "leaps": int(first)}
+    return edges
+
+
+def _assemble(tg, cells, sim):
+    keys = set(cells) if sim is None else set(sim)
+    for key in sorted(keys):
+        u, v = key
+        c = cells.get(key)
+        s = None if sim is None else sim.get(key)
+        attrs = {"kind": (c or s)["kind"],
+                 "margin": None if c is None else c["margin"],
+                 "by_cells": c is not None,
+                 "by_simulation": None if sim is None else s is not None,
+                 "leaps": s["leaps"] if s is not None else c["leaps_estimate"]}
+        tg.G.add_edge(u, v, **attrs)
+    if sim is not None:
+        # cell edges the simulation refutes stay visible in the stats, not in the graph
+        tg.stats["refuted_cell_edges"] = [f"{u} -> {v}" for u, v in sorted(set(cells) - set(sim))]
+
+
+def load_graph(path, model=None) -> TransitionGraph:
+    """A graph written by TransitionGraph.write (JSON)."""
+    try:
+        with open(path) as fh:
+            d = json.load(fh)
+    except OSError as exc:
+        raise ModelError(f"graph file {path}: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise ModelError(f"graph file {path} is not JSON: {exc}") from None
+    try:
+        m = model or load_model(d["model"])
+        sec = d["section"]
+        chart = Chart(m, sec["name"], keep=sec["chart"] if sec.get("solved") else None, ref=sec.get("reference"))
+        g = d["grid"]
+        grid = Grid(g["lo"], g["hi"], g["shape"])
+        nodes = [Node(n["id"], float(n["controller"]), float(n["terrain"]), np.asarray(n["params"], float),
+                      n["result"], int(g["erosion"]), grid, maps=int(g["maps"])) for n in d["nodes"]]
+        G = nx.DiGraph()
+        G.add_nodes_from(n.id for n in nodes)
+        for e in d["edges"]:
+            G.add_edge(e["from"], e["to"], **{k: v for k, v in e.items() if k not in ("from", "to")})
+        return TransitionGraph(m, chart, grid, d["controller"], d["terrain"], d["controllers"], d["terrains"], nodes,
+                               G, d.get("settings", {}), int(g["maps"]), int(g["erosion"]), bool(d["strict_entry"]),
+                               d.get("stats", {}))
+    except (KeyError, TypeError) as exc:
+        raise ModelError(f"graph file {path} is not a climb graph (missing {exc})") from None
