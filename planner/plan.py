@@ -1,0 +1,424 @@
+"""Plans on a transition graph (Sec 6.3-6.5): Dijkstra or A*, waypoints, known terrain sequences
+with height-aware switching, and verification of every plan by closed-loop simulation.
+
+Costs per edge (networkx weights): "switches" (1 each), "leaps" (leaps to converge to the target),
+"time" (those leaps times the target gait's leap duration), "energy" (times its motor work per
+leap) and "risk" (1 + 1/margin: switches that land near a basin's edge cost more).
+
+Height-aware planning (`plan_sequence`): the climber goes through the file's segments in order.
+Inside a segment it may switch controller (a controlled edge) only where it can converge to the
+new attractor within the height left in the segment (leaps to converge x climb per leap), and the
+terrain changes (a passive edge) at the segment's top. Gaits that do not climb are refused: the
+sequence has to be climbed (the start node may be one; the plan then leaves it at once). The
+search is a label-setting Dijkstra over (segment, node, waypoint count, height used).
+
+Verification: the plan is run on the true hybrid dynamics (planner.poincare.poincare_map, leap by
+leap, closed loop on height: the terrain follows the climber's height, each controller switch
+fires at its planned height). A plan that fails is reported with the leap and the outcome, the
+edge it was executing is marked failed and the search runs again without it.
+"""
+from __future__ import annotations
+
+import heapq
+import itertools
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+
+from .cellmap import height_of_section_point
+from .graph import TransitionGraph, fmt
+from .model import ModelError, parse_value
+from .poincare import poincare_map
+from .hybrid import Simulator
+
+COSTS = ("switches", "leaps", "time", "energy", "risk")
+
+
+class NoPlan(ModelError):
+    """No plan exists; the message names the missing node or edge."""
+
+
+@dataclass
+class Plan:
+    found: bool
+    reason: str
+    path: list
+    switches: list
+    cost: float | None
+    verified: bool
+    simulation: dict
+    attempts: list = field(default_factory=list)
+    run: dict = field(default_factory=dict, repr=False)
+
+    def to_dict(self, model):
+        return {"model": model, "found": self.found, "reason": self.reason, "path": self.path,
+                "switches": self.switches, "n_switches": len(self.switches), "cost": self.cost,
+                "verified": self.verified, "simulation": self.simulation, "attempts": self.attempts}
+
+
+# -- node references -------------------------------------------------------------------------------
+def parse_node(tg: TransitionGraph, text: str):
+    """'A=0.5,d_wall=0.03' (either order) -> the graph's node."""
+    vals = {}
+    for item in str(text).split(","):
+        if "=" not in item:
+            raise ModelError(f"a node is NAME=VALUE,NAME=VALUE ({tg.controller}=..,{tg.terrain}=..), got '{text}'")
+        k, v = (s.strip() for s in item.split("=", 1))
+        if k not in (tg.controller, tg.terrain):
+            raise ModelError(f"unknown name '{k}' in node '{text}' (the graph's controller is {tg.controller}, "
+                             f"its terrain {tg.terrain})")
+        vals[k] = parse_value(k, v)
+    if tg.controller not in vals or tg.terrain not in vals:
+        missing = tg.controller if tg.controller not in vals else tg.terrain
+        raise ModelError(f"node '{text}' needs a value for {missing}")
+    return tg.find(vals[tg.controller], vals[tg.terrain])
+
+
+# -- costs ------------------------------------------------------------------------------------------
+def weight_function(tg: TransitionGraph, cost: str):
+    if cost not in COSTS:
+        raise ModelError(f"unknown cost '{cost}' (valid: {', '.join(COSTS)})")
+    nodes = {n.id: n for n in tg.nodes}
+
+    def w(u, v, e):
+        if e.get("failed"):
+            return None            # networkx: a None weight hides the edge
+        leaps = max(int(e.get("leaps") or 1), 1)
+        a = nodes[v].attractor
+        if cost == "switches":
+            return 1.0
+        if cost == "leaps":
+            return float(leaps)
+        if cost == "time":
+            return leaps * a["leap_time"]
+        if cost == "energy":
+            return leaps * max(a["work_per_leap"], 0.0)
+        m = e.get("margin")
+        return 1.0 + 1.0 / max(m if m is not None else 0.5, 0.5)
+    return w
+
+
+def _min_weight(tg, w):
+    vals = [w(u, v, e) for u, v, e in tg.G.edges(data=True)]
+    vals = [x for x in vals if x is not None]
+    return min(vals) if vals else 0.0
+
+
+def _shortest(tg, src, dst, w, method):
+    nodes = {n.id: n for n in tg.nodes}
+    if method == "astar":
+        wmin = _min_weight(tg, w)
+
+        def h(a, b):
+            # admissible: a different terrain needs a passive edge, a different controller a controlled one
+            na, nb = nodes[a], nodes[b]
+            return wmin * ((na.terrain != nb.terrain) + (na.controller != nb.controller))
+        path = nx.astar_path(tg.G, src, dst, heuristic=h, weight=w)
+    elif method == "dijkstra":
+        path = nx.dijkstra_path(tg.G, src, dst, weight=w)
+    else:
+        raise ModelError(f"unknown search '{method}' (valid: dijkstra, astar)")
+    return path, sum(w(a, b, tg.G.edges[a, b]) for a, b in zip(path, path[1:]))
+
+
+def _no_path_reason(tg, src, dst):
+    reach = nx.descendants(tg.G, src)
+    if not tg.G.out_degree(src):
+        return f"node {src} has no outgoing edge"
+    if not tg.G.in_degree(dst):
+        return f"no edge enters node {dst}"
+    return (f"no path from {src} to {dst}: from {src} the graph reaches only "
+            f"{', '.join(sorted(reach)) or 'nothing'}")
+
+
+def _check_gait(node, role):
+    if node.attractor is None:
+        raise NoPlan(f"the {role} node {node.id} has no gait: {node.reason}")
+
+
+# -- plans on the graph alone (Sec 6.3-6.4) ----------------------------------------------------------
+def plan_path(tg: TransitionGraph, start, goal, via=(), cost="switches", method="dijkstra"):
+    """(path of node ids, cost) from start through every via node in order to goal."""
+    w = weight_function(tg, cost)
+    stops = [start] + list(via) + [goal]
+    for i, n in enumerate(stops):
+        _check_gait(n, "start" if i == 0 else "goal" if i == len(stops) - 1 else "via")
+    path, total = [start.id], 0.0
+    for a, b in zip(stops, stops[1:]):
+        if a.id == b.id:
+            continue
+        try:
+            seg, c = _shortest(tg, a.id, b.id, w, method)
+        except nx.NetworkXNoPath:
+            raise NoPlan(_no_path_reason(tg, a.id, b.id)) from None
+        path += seg[1:]
+        total += c
+    return path, total
+
+
+# -- simulation -----------------------------------------------------------------------------------------
+def _progress(model, phase, x, p, coord):
+    base = np.array(model.f(f"{phase}_base")(x, p)).ravel()
+    names = [c["name"] for c in model.desc["coordinates"]]
+    return float(base[names.index(coord)]) if coord in names else 0.0
+
+
+class Runner:
+    """Leap-by-leap true-map runs that keep the climber's height (the section drops it)."""
+
+    def __init__(self, tg: TransitionGraph, coordinate="y"):
+        self.tg, self.model, self.section = tg, tg.model, tg.chart.section
+        self.sim = Simulator(tg.model, strict_entry=tg.strict_entry)
+        self.coord = coordinate
+
+    def leap(self, s, p):
+        r = poincare_map(self.model, self.section, s, p, leaps=1, sim=self.sim, record=True)
+        x0 = np.array(self.section.to_state(s, p)).ravel()
+        h0 = _progress(self.model, self.section.phase, x0, p, self.coord)
+        if not r.ok:
+            return None, 0.0, r.outcome, r.trajectory
+        last = r.trajectory.events[-1]
+        h1 = _progress(self.model, last.next_phase, last.x_plus, last.p, self.coord)
+        return r.s, h1 - h0, "completed", r.trajectory
+
+
+def _near(tg, node, s):
+    att = np.asarray(node.attractor["chart_points"])
+    c = tg.chart.project(np.atleast_2d(s))[0]
+    return bool(np.min(np.max(np.abs(att - c) / (0.5 * tg.grid.cell), axis=1)) <= 1.0)
+
+
+def simulate_path(tg, path, settle=3, max_leaps=60):
+    """Run a plan of node switches: after each switch, leaps until the state is within half a
+    cell of the target attractor (then `settle` more). Returns the run and the failing edge."""
+    nodes = {n.id: n for n in tg.nodes}
+    run = Runner(tg)
+    s = np.asarray(nodes[path[0]].attractor["points"][0], float)
+    h, leaps, log = 0.0, 0, []
+    for a, b in zip(path, path[1:]):
+        nb = nodes[b]
+        k_conv = None
+        for k in range(max_leaps):
+            s1, dh, outcome, _tr = run.leap(s, nb.params)
+            leaps += 1
+            if outcome != "completed":
+                return _sim_result(leaps, outcome, h, log), (a, b)
+            s, h = s1, h + dh
+            log.append({"leap": leaps, "node": b, "height": h, "point": s.tolist()})
+            if not _near(tg, nb, s):
+                k_conv = None
+            elif k_conv is None:
+                k_conv = k          # the first leap of the current streak near the attractor
+            if k_conv is not None and k - k_conv >= settle:
+                break
+        if k_conv is None:
+            return _sim_result(leaps, "did_not_converge", h, log), (a, b)
+    return _sim_result(leaps, "completed", h, log), None
+
+
+def _sim_result(leaps, outcome, h, log):
+    return {"leaps": leaps, "outcome": outcome, "height_gained": h, "log": log}
+
+
+def plan(tg, start, goal, via=(), cost="switches", method="dijkstra", attempts=5):
+    """A verified plan on the graph alone (no terrain sequence)."""
+    tried = []
+    failed = []
+    try:
+        for _ in range(attempts):
+            path, total = plan_path(tg, start, goal, via, cost, method)
+            sim, bad = simulate_path(tg, path)
+            sw = _switches(tg, path, None)
+            if bad is None:
+                return Plan(True, "", path, sw, total, True, _public(sim), tried, sim)
+            tried.append({"path": path, "failed_edge": f"{bad[0]} -> {bad[1]}", "leap": sim["leaps"],
+                          "outcome": sim["outcome"]})
+            tg.G.edges[bad]["failed"] = True
+            failed.append(bad)
+        raise NoPlan(f"no plan survived simulation in {attempts} attempts (last: edge {tried[-1]['failed_edge']}, "
+                     f"{tried[-1]['outcome']} at leap {tried[-1]['leap']})")
+    except NoPlan as exc:
+        return Plan(False, str(exc), [], [], None, False, {}, tried)
+    finally:
+        for e in failed:
+            tg.G.edges[e]["failed_in_simulation"] = True
+
+
+def _public(sim):
+    return {k: v for k, v in sim.items() if k != "log"}
+
+
+def _switches(tg, path, heights):
+    out = []
+    for i, (a, b) in enumerate(zip(path, path[1:])):
+        out.append({"from": a, "to": b, "kind": tg.G.edges[a, b]["kind"],
+                    "at_height": None if heights is None else heights[i]})
+    return out
+
+
+# -- known terrain sequences (height-aware) -------------------------------------------------------------
+def plan_sequence(tg: TransitionGraph, seq, start, goal=None, via=(), cost="switches", attempts=5, max_leaps=5000):
+    """A verified height-aware plan through the terrain sequence `seq` (planner.terrain)."""
+    if seq.parameter != tg.terrain:
+        raise ModelError(f"the terrain file varies {seq.parameter}, the graph's terrain is {tg.terrain}")
+    tvals = np.asarray(tg.terrains, float)
+    for i, sgm in enumerate(seq.segments, 1):
+        if np.min(np.abs(tvals - sgm.value)) > 1e-9 * max(1.0, abs(sgm.value)):
+            raise ModelError(f"segment {i} ({sgm.start:g}-{sgm.end:g}) has {seq.parameter} = {fmt(sgm.value)}, "
+                             f"not a terrain of the graph ({', '.join(fmt(v) for v in tg.terrains)})")
+    if abs(start.terrain - seq.segments[0].value) > 1e-9 * max(1.0, abs(start.terrain)):
+        raise ModelError(f"the start node {start.id} is not in the first segment's terrain "
+                         f"({seq.parameter} = {fmt(seq.segments[0].value)})")
+    if goal is not None and abs(goal.terrain - seq.segments[-1].value) > 1e-9 * max(1.0, abs(goal.terrain)):
+        raise ModelError(f"the goal node {goal.id} is not in the last segment's terrain "
+                         f"({seq.parameter} = {fmt(seq.segments[-1].value)})")
+    tried, failed = [], []
+    try:
+        _check_gait(start, "start")
+        for n in via:
+            _check_gait(n, "via")
+        if goal is not None:
+            _check_gait(goal, "goal")
+        for _ in range(attempts):
+            path, heights, total = _search_sequence(tg, seq, start, goal, via, cost)
+            sim, bad = simulate_sequence(tg, seq, path, heights, max_leaps=max_leaps)
+            sw = _switches(tg, path, heights)
+            if bad is None:
+                return Plan(True, "", path, sw, total, True, _public(sim), tried, sim)
+            tried.append({"path": path, "failed_edge": bad if isinstance(bad, str) else f"{bad[0]} -> {bad[1]}",
+                          "leap": sim["leaps"], "outcome": sim["outcome"], "height": sim["height_gained"]})
+            if isinstance(bad, str):
+                raise NoPlan(f"the plan fails in simulation at leap {sim['leaps']}: {sim['outcome']} ({bad})")
+            tg.G.edges[bad]["failed"] = True
+            failed.append(bad)
+        raise NoPlan(f"no plan survived simulation in {attempts} attempts (last: edge {tried[-1]['failed_edge']}, "
+                     f"{tried[-1]['outcome']} at leap {tried[-1]['leap']})")
+    except NoPlan as exc:
+        return Plan(False, str(exc), [], [], None, False, {}, tried)
+    finally:
+        for e in failed:
+            tg.G.edges[e]["failed_in_simulation"] = True
+
+
+def _search_sequence(tg, seq, start, goal, via, cost):
+    nodes = {n.id: n for n in tg.nodes}
+    w = weight_function(tg, cost)
+    segs = seq.segments
+    via_ids = [n.id for n in via]
+
+    def climbs(nid):
+        a = nodes[nid].attractor
+        return a is not None and a["climb_per_leap"] > 0
+
+    def need(e, nid):
+        return max(int(e.get("leaps") or 1), 1) * nodes[nid].attractor["climb_per_leap"]
+
+    counter = itertools.count()
+    v0 = 1 if via_ids and via_ids[0] == start.id else 0
+    heap = [(0.0, 0.0, next(counter), 0, start.id, v0, None)]
+    labels = {}          # (segment, node, via) -> list of (cost, used)
+    parents = {}
+    best = None
+    refused = set()
+    while heap:
+        c, used, lid, k, nid, vi, parent = heapq.heappop(heap)
+        key = (k, nid, vi)
+        if any(c2 <= c and u2 <= used for c2, u2 in labels.get(key, [])):
+            continue
+        labels.setdefault(key, []).append((c, used))
+        parents[lid] = (parent, nid, k, used)
+        done = k == len(segs) - 1 and vi == len(via_ids) and (goal is None or nid == goal.id) and climbs(nid)
+        if done:
+            best = (c, lid)
+            break
+        for _u, v, e in tg.G.out_edges(nid, data=True):
+            wt = w(nid, v, e)
+            if wt is None:
+                continue
+            if not climbs(v):
+                refused.add(v)
+                continue
+            vj = vi + 1 if vi < len(via_ids) and via_ids[vi] == v else vi
+            if e["kind"] == "controlled":
+                u_new = used + need(e, v)
+                if u_new <= segs[k].length:
+                    heapq.heappush(heap, (c + wt, u_new, next(counter), k, v, vj, lid))
+            elif k + 1 < len(segs) and abs(nodes[v].terrain - segs[k + 1].value) <= 1e-9 * max(1, abs(segs[k + 1].value)) \
+                    and climbs(nid):
+                u_new = need(e, v)
+                if u_new <= segs[k + 1].length:
+                    heapq.heappush(heap, (c + wt, u_new, next(counter), k + 1, v, vj, lid))
+    if best is None:
+        reason = _sequence_reason(tg, seq, start, goal, nodes, refused)
+        raise NoPlan(reason)
+    # unwind
+    chain = []
+    lid = best[1]
+    while lid is not None:
+        parent, nid, k, used = parents[lid]
+        chain.append((nid, k, used))
+        lid = parent
+    chain.reverse()
+    path = [c[0] for c in chain]
+    heights = []
+    for (a, ka, ua), (b, kb, ub) in zip(chain, chain[1:]):
+        heights.append(segs[ka].start + ua if kb == ka else segs[ka].end)
+    return path, heights, best[0]
+
+
+def _sequence_reason(tg, seq, start, goal, nodes, refused):
+    vals = [s.value for s in seq.segments]
+    for k in range(len(vals) - 1):
+        a, b = vals[k], vals[k + 1]
+        have = [(u, v) for u, v, e in tg.G.edges(data=True)
+                if e["kind"] == "passive" and nodes[u].terrain == a and nodes[v].terrain == b and not e.get("failed")]
+        if not have:
+            return (f"no passive edge from {tg.terrain} = {fmt(a)} to {tg.terrain} = {fmt(b)} "
+                    f"(segment {k + 1} to {k + 2})")
+    extra = f"; refused descending gaits: {', '.join(sorted(refused))}" if refused else ""
+    tgt = goal.id if goal is not None else f"the last segment ({tg.terrain} = {fmt(vals[-1])})"
+    return (f"no height-aware plan from {start.id} to {tgt}: every route needs a switch that cannot converge "
+            f"within the height left in its segment, or a gait that does not climb{extra}")
+
+
+def simulate_sequence(tg, seq, path, heights, max_leaps=5000, stall=200):
+    """Closed loop over the whole sequence: the terrain follows the climber's height, the plan's
+    controller switches fire at their planned heights."""
+    nodes = {n.id: n for n in tg.nodes}
+    run = Runner(tg, seq.coordinate)
+    cur = nodes[path[0]]
+    s = np.asarray(cur.attractor["points"][0], float)
+    h = seq.start
+    controls = [(heights[i], path[i + 1]) for i in range(len(path) - 1)
+                if tg.G.edges[path[i], path[i + 1]]["kind"] == "controlled"]
+    edge_of = {path[i + 1]: (path[i], path[i + 1]) for i in range(len(path) - 1)}
+    ci = 0
+    controller = cur.controller
+    log = []
+    best_h, best_leap = h, 0
+    last_edge = None
+    for leap in range(1, max_leaps + 1):
+        while ci < len(controls) and h >= controls[ci][0] - 1e-12:
+            controller = nodes[controls[ci][1]].controller
+            last_edge = edge_of[controls[ci][1]]
+            ci += 1
+        k = seq.segment_at(h)
+        try:
+            node = tg.find(controller, seq.segments[k].value)
+        except ModelError:
+            return _sim_result(leap - 1, "no_node_for_terrain", h - seq.start, log), last_edge or "no node"
+        if node.id in edge_of and edge_of[node.id] != last_edge and tg.G.edges[edge_of[node.id]]["kind"] == "passive":
+            last_edge = edge_of[node.id]
+        s1, dh, outcome, _tr = run.leap(s, node.params)
+        if outcome != "completed":
+            return _sim_result(leap, outcome, h - seq.start, log), last_edge or f"start node {path[0]}"
+        s, h = s1, h + dh
+        log.append({"leap": leap, "node": node.id, "height": h, "point": s.tolist()})
+        if h >= seq.end:
+            return _sim_result(leap, "completed", h - seq.start, log), None
+        if h > best_h + 1e-9:
+            best_h, best_leap = h, leap
+        elif leap - best_leap > stall:
+            return _sim_result(leap, "stalled", h - seq.start, log), last_edge or f"start node {path[0]}"
+    return _sim_result(max_leaps, "leap_limit", h - seq.start, log), last_edge or f"start node {path[0]}"
