@@ -395,6 +395,147 @@ def cmd_bench(args):
         print(f"fixed point with exact multipliers (warm): {res['fixed_point_ms']:.1f} ms")
 
 
+# -- basins, transition graphs and plans (issue 9: planner/cellmap, graph, plan, terrain, tasks) ------
+def _name_values(text, what):
+    if not text or "=" not in text:
+        raise CliError(f"--{what} expects NAME=V1,V2,..., got '{text}'")
+    name, vals = text.split("=", 1)
+    vals = [v.strip() for v in vals.split(",") if v.strip()]
+    if not vals:
+        raise CliError(f"--{what} {name}: no values")
+    return name.strip(), vals
+
+
+def _region(text, ndim):
+    if text is None:
+        return None
+    parts = [p for p in text.split(",") if p.strip()]
+    lo, hi = [], []
+    for part in parts:
+        if ":" not in part:
+            raise CliError(f"--region expects LO:HI per chart coordinate, comma separated, got '{text}'")
+        a, b = part.split(":", 1)
+        try:
+            lo.append(float(a))
+            hi.append(float(b))
+        except ValueError:
+            raise CliError(f"--region: '{part}' is not LO:HI numbers") from None
+    if len(lo) != ndim:
+        raise CliError(f"--region needs {ndim} ranges LO:HI, got {len(lo)}")
+    return lo, hi
+
+
+def _graph_from_args(args):
+    from climb.planner.cellmap import Chart, parse_grid
+    from climb.planner.graph import build_graph
+    from climb.planner.model import load_model
+    m = load_model(args.model)
+    section = _default_section(m, args.section)
+    keep = [k.strip() for k in args.chart.split(",")] if args.chart else None
+    chart = Chart(m, section, keep=keep, ref=args.chart_ref)
+    if not args.controller or not args.terrain:
+        raise CliError("a graph needs --controller NAME=V1,V2,... and --terrain NAME=V1,V2,... (or --graph FILE)")
+    return build_graph(m, section, _name_values(args.controller, "controller"), _name_values(args.terrain, "terrain"),
+                       settings=_settings(args.set), grid_shape=parse_grid(args.grid, chart.ndim),
+                       region=_region(args.region, chart.ndim), maps=args.maps, erosion=args.erosion,
+                       check=args.check, scheduler=args.scheduler, workers=args.workers, cache=args.cache,
+                       keep=keep, ref=args.chart_ref, strict_entry=not args.thesis_contact)
+
+
+def _graph_plots(tg, folder, plan_path=None):
+    import os
+
+    from climb.planner.plan_plots import plot_basins, plot_graph
+    os.makedirs(folder, exist_ok=True)
+    return [plot_basins(tg, os.path.join(folder, f"{tg.model.name}_basins.png")),
+            plot_graph(tg, os.path.join(folder, f"{tg.model.name}_graph.png"), plan_path)]
+
+
+def cmd_graph(args):
+    tg = _graph_from_args(args)
+    d = tg.to_dict()
+    if args.out:
+        tg.write(args.out)
+        d["out"] = args.out
+    if args.plot:
+        d["plots"] = _graph_plots(tg, args.plot)
+    if args.json:
+        _emit_json(d)
+        return
+    st = d["stats"]
+    print(f"{tg.model.desc['title']}: {len(tg.nodes)} nodes ({st['nodes_with_gait']} with a gait), "
+          f"{tg.G.number_of_edges()} edges; section {d['section']}; grid {d['grid']['shape']} "
+          f"({tg.maps} maps a cell, erosion {tg.erosion}); {st['maps']} maps in {st['seconds']:.1f} s ({', '.join(st['engine'])})")
+    for n in d["nodes"]:
+        g = n["gait"]
+        if g:
+            print(f"  {n['id']:<28} period {g['period']}, max|mu| {g['max_abs_multiplier']:.3f}, "
+                  f"climb {g['climb_per_leap'] * 1e3:+.1f} mm/leap, basin {n['basin_cells']} cells "
+                  f"({n['eroded_basin_cells']} eroded), {n['spurious_groups']} spurious group(s)")
+        else:
+            print(f"  {n['id']:<28} no gait: {n['reason']}")
+    line = f"edges: {st['edges_by_cells']} by the cell mapping"
+    if "edges_by_simulation" in st:
+        line += (f", {st['edges_by_simulation']} by simulation ({st['edges_by_both']} both, "
+                 f"{st['edges_cells_only']} cells only, {st['edges_simulation_only']} simulation only)")
+    print(line)
+    for e in d["edges"]:
+        mg = "-" if e["margin"] is None else f"{e['margin']:.1f}"
+        print(f"  {e['from']:<28} -> {e['to']:<28} {e['kind']:<10} margin {mg} cells, {e['leaps']} leaps")
+    for k in ("out", "plots"):
+        if k in d:
+            print(f"  {k}: {d[k]}")
+
+
+def cmd_plan(args):
+    from climb.planner.graph import load_graph
+    from climb.planner.plan import parse_node, plan, plan_sequence
+    from climb.planner.terrain import load_terrain
+    if args.graph:
+        tg = load_graph(args.graph)
+        if tg.model.name != args.model:
+            raise CliError(f"graph file {args.graph} is a graph of {tg.model.name}, not {args.model}")
+    else:
+        seq_check = load_terrain(args.terrain_sequence) if args.terrain_sequence else None  # bad file: fail early
+        del seq_check
+        tg = _graph_from_args(args)
+    start = parse_node(tg, getattr(args, "from"))
+    via = [parse_node(tg, v) for v in args.via or []]
+    goal = parse_node(tg, args.to) if args.to else None
+    seq = None
+    if args.terrain_sequence:
+        seq = load_terrain(args.terrain_sequence, parameter=tg.terrain)
+        pl = plan_sequence(tg, seq, start, goal, via, cost=args.cost)
+    else:
+        if goal is None:
+            raise CliError("--to is needed without --terrain-sequence")
+        pl = plan(tg, start, goal, via, cost=args.cost, method=args.search)
+    d = pl.to_dict(tg.model.name)
+    if args.plot and pl.found:
+        import os
+
+        from climb.planner.plan_plots import plot_run
+        os.makedirs(os.path.dirname(os.path.abspath(args.plot)), exist_ok=True)
+        d["plots"] = [plot_run(tg, pl, args.plot, seq)] + _graph_plots(tg, os.path.dirname(os.path.abspath(args.plot)),
+                                                                       pl.path)
+    if not pl.found:
+        raise CliError(f"no plan: {pl.reason}", code=3, payload=d if args.json else None)
+    if args.json:
+        _emit_json(d)
+        return
+    print(f"plan ({args.cost}, cost {pl.cost:g}): " + " -> ".join(pl.path))
+    for s in pl.switches:
+        at = "" if s["at_height"] is None else f" at {s['at_height']:.3f} m"
+        print(f"  {s['kind']:<10} {s['from']} -> {s['to']}{at}")
+    sim = pl.simulation
+    print(f"verified by simulation: {sim['leaps']} leaps, outcome {sim['outcome']}, "
+          f"gained {sim['height_gained']:.3f} m")
+    for a in pl.attempts:
+        print(f"  rejected: {' -> '.join(a['path'])}: edge {a['failed_edge']} fails ({a['outcome']} at leap {a['leap']})")
+    for f in d.get("plots", []):
+        print(f"  figure: {f}")
+
+
 def _positive_int(text):
     try:
         v = int(text)
@@ -495,6 +636,46 @@ def build_parser():
     s.add_argument("--repeats", type=_positive_int, default=20)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_bench)
+
+    # -- basins, transition graphs and plans (issue 9) --
+    def graph_options(s, required):
+        s.add_argument("--controller", required=required, metavar="NAME=V1,V2,...")
+        s.add_argument("--terrain", required=required, metavar="NAME=V1,V2,...")
+        s.add_argument("--set", action="append", metavar="NAME=VALUE", help="SI value; angles also as 30deg")
+        s.add_argument("--section", help="Poincare section (default: the model's first)")
+        s.add_argument("--chart", metavar="C1,C2", help="coordinates kept of a 3-D section (the clock is solved)")
+        s.add_argument("--chart-ref", type=float, metavar="TAU", help="solve the clock nearest this value (default pi)")
+        s.add_argument("--grid", default="30x30", metavar="NxM")
+        s.add_argument("--region", metavar="LO:HI,LO:HI", help="grid region per chart coordinate")
+        s.add_argument("--maps", type=_positive_int, default=10, help="section maps per cell")
+        s.add_argument("--erosion", type=int, default=1, choices=range(0, 20), metavar="CELLS")
+        s.add_argument("--check", choices=("cells", "simulation"), default="cells")
+        s.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler (default: local processes)")
+        s.add_argument("--workers", type=_positive_int, help="local processes (default: the CPU count)")
+        s.add_argument("--cache", metavar="DIR", help="keep finished basins here; a rerun resumes")
+        s.add_argument("--thesis-contact", action="store_true",
+                       help="a stance may begin with the normal force pulling (the thesis's reading)")
+        s.add_argument("--json", action="store_true")
+
+    s = sub.add_parser("graph", help="basins and the transition graph over controller x terrain (Ch 6)")
+    s.add_argument("model")
+    graph_options(s, True)
+    s.add_argument("--out", metavar="FILE.json|FILE.graphml")
+    s.add_argument("--plot", metavar="DIR", help="basin mosaic and graph figures")
+    s.set_defaults(func=cmd_graph)
+
+    s = sub.add_parser("plan", help="a plan on a transition graph, verified by simulation (Ch 6)")
+    s.add_argument("model")
+    s.add_argument("--graph", metavar="FILE.json", help="a graph written by climb graph --out")
+    graph_options(s, False)
+    s.add_argument("--from", required=True, metavar="NAME=V,NAME=V")
+    s.add_argument("--via", action="append", metavar="NAME=V,NAME=V")
+    s.add_argument("--to", metavar="NAME=V,NAME=V")
+    s.add_argument("--terrain-sequence", metavar="FILE.toml")
+    s.add_argument("--cost", default="switches", choices=("switches", "leaps", "time", "energy", "risk"))
+    s.add_argument("--search", default="dijkstra", choices=("dijkstra", "astar"))
+    s.add_argument("--plot", metavar="FILE.png", help="the simulated run (graph figures beside it)")
+    s.set_defaults(func=cmd_plan)
     return ap
 
 

@@ -107,6 +107,9 @@ class Chart:
         self.model = model
         self.section = Section(model, section)
         names = self.section.state_names
+        if keep is None and len(names) == 3 and self.section.angle_index is not None:
+            # a 3-D section with the clock: chart by the other two, the clock from the guard
+            keep = [n for i, n in enumerate(names) if i != self.section.angle_index]
         if keep is None:
             if len(names) > 2:
                 raise ModelError(f"section {section} of {model.name} has {len(names)} coordinates "
