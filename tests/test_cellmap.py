@@ -1,0 +1,115 @@
+"""Cell mapping (Sec 3.2.6) and its true-map check.
+
+Independent sources: hand-built pointer graphs (the groups are known by construction), the
+geometry of erosion and distance transforms, finite differences of the true map against the
+exact multipliers, and the thesis's Fig 6.4a (70 deg has an unstable fixed point)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from climb.planner.batch import batch_map
+from climb.planner.cellmap import (CellMap, Chart, Grid, basins, cell_map, check_groups, erode, margin_at,
+                                   parse_grid, unravel)
+from climb.planner.model import ModelError
+from climb.planner.poincare import find_fixed_point
+
+
+def test_unravel_finds_the_cycles_of_a_hand_built_pointer_graph():
+    # 0 -> 1 -> 2 -> 1 (a 2-cycle), 3 -> 3 (a fixed cell), 4 -> sink, 5 -> 0 -> ...
+    n = 6
+    pointer = np.array([1, 2, 1, 3, n, 0])
+    groups, group_of, steps = unravel(pointer)
+    assert [g.tolist() for g in groups] == [[1, 2], [3]]
+    assert group_of.tolist() == [0, 0, 0, 1, -1, 0]
+    assert steps.tolist() == [1, 0, 0, 0, 0, 2]
+
+
+def test_grid_indexes_its_own_centres_and_nothing_outside():
+    g = Grid([0.0, -1.0], [1.0, 1.0], (4, 5))
+    c = g.centres()
+    assert g.index(c).tolist() == list(range(20))
+    assert g.index([[1.0001, 0.0], [0.5, -1.01], [np.nan, 0.0]]).tolist() == [-1, -1, -1]
+    assert parse_grid("30", 2) == (30, 30) and parse_grid("40", 1) == (40,)
+    with pytest.raises(ModelError):
+        parse_grid("3x3x3", 2)
+    with pytest.raises(ModelError):
+        Grid([0.0], [0.0], (10,))
+
+
+def test_erosion_and_margin_are_geometric():
+    mask = np.ones((5, 5), bool)
+    e1 = erode(mask, 1)
+    # a disk of radius 1 removes the border ring (outside the grid is outside the basin)
+    assert e1.sum() == 9 and e1[1:4, 1:4].all()
+    assert erode(mask, 2).sum() == 1
+    # the centre of a 5x5 basin is 3 cells from the first cell outside it
+    assert margin_at(mask, 12) == pytest.approx(3.0)
+    assert margin_at(mask, 0) == pytest.approx(1.0)
+    assert margin_at(e1, 0) == 0.0
+
+
+def test_slip_basin_attractor_matches_a_finite_difference_of_the_true_map(slip):
+    p = slip.with_params({"alpha0": "68.2857deg"})
+    chart = Chart(slip, "apex")
+    grid = Grid([0.935], [1.0], (26,))
+    b = basins(chart, p, grid, maps=4)
+    assert len(b.attractors) == 1
+    a = b.attractors[0]
+    y = a.points[0][0]
+    # independent: the apex map's slope by central differences of batch maps
+    h = 1e-5
+    img = batch_map(slip, "apex", [[y - h], [y + h], [y]], p).images[:, 0]
+    slope = (img[1] - img[0]) / (2 * h)
+    assert img[2] == pytest.approx(y, abs=1e-9)
+    assert a.multipliers[0].real == pytest.approx(slope, abs=1e-5)
+    assert a.period == 1 and abs(slope) < 1
+    # the attractor's cell is in its basin
+    assert b.label[grid.index([[y]])[0]] == 0
+
+
+def test_a_pointer_cycle_at_an_unstable_fixed_point_is_reported_spurious(slip):
+    # Fig 6.4a: at 70 deg the low-apex fixed point is unstable (slope -2.8). A grid with that
+    # point at a cell centre makes the raw cell map show a fixed cell there.
+    p = slip.with_params({"alpha0": "70deg"})
+    orb = find_fixed_point(slip, "apex", p, guesses=[[0.945]])
+    ys = orb.points[0][0]
+    assert orb.multipliers[0].real < -1
+    cell = 0.002
+    grid = Grid([ys - 10.5 * cell], [ys + 10.5 * cell], (21,))
+    chart = Chart(slip, "apex")
+    cm = cell_map(chart, p, grid, maps=1)
+    centre = grid.index([[ys]])[0]
+    assert any(centre in g for g in cm.groups)
+    b = basins(chart, p, grid, maps=1)
+    assert b.attractors == [] and len(b.spurious) >= 1
+    assert np.all(b.label == -1)
+
+
+def test_groups_sharing_one_true_attractor_are_merged(parkourbot):
+    p = parkourbot.with_params({"zeta0_hat": 0.85, "psi0": 0.35, "d": 0.5167})
+    chart = Chart(parkourbot, "touchdown")
+    lo, hi = chart.default_region(p)
+    grid = Grid(lo, hi, (6, 6))
+    n = grid.size
+    # two artificial groups in different cells: both iterate to the same gait
+    groups = [np.array([7]), np.array([28])]
+    group_of = np.full(n, -1)
+    group_of[7], group_of[28] = 0, 1
+    cm = CellMap(grid, 1, np.full(n, n), {}, groups, group_of, np.zeros(n, int), "casadi", 0)
+    atts, spurious, _notes = check_groups(chart, p, cm)
+    assert len(atts) == 1 and atts[0].groups == [0, 1] and spurious == []
+    ref = find_fixed_point(parkourbot, "touchdown", p)
+    assert np.allclose(atts[0].points[0], ref.points[0], atol=1e-8)
+
+
+def test_dsac_release_chart_lifts_onto_the_guard_surface(dsac):
+    p = dsac.with_params({"I1": 1e-3, "omega": 8, "A": 1.02, "d_wall": 0.05})
+    chart = Chart(dsac, "release")
+    assert chart.keep == ["theta", "theta_dot"] and chart.solve == "tau"
+    S = chart.lift([[0.45, -3.6], [0.3, -2.5]], p)
+    g = dsac.f("guard_release")
+    for s in S:
+        x = np.array(chart.section.to_state(s, p)).ravel()
+        assert abs(float(g(x, p))) < 1e-9
+        assert abs(s[2] - np.pi) < np.pi
