@@ -396,6 +396,13 @@ def basins(chart: Chart, p, grid: Grid, maps=10, strict_entry=True, progress=Non
     """Cell mapping, the true-map check of every group, merged basins (see the module doc)."""
     cm = cell_map(chart, p, grid, maps, strict_entry, progress)
     atts, spurious, notes = check_groups(chart, p, cm, iterations=iterations, strict_entry=strict_entry)
+    if not cm.groups and cm.sink_outcomes.get("left_the_grid"):
+        # everything leaves the grid: is there an attractor outside the region? (probe from the centre)
+        centre = int(grid.index(0.5 * (grid.lo + grid.hi)[None, :])[0])
+        probe = CellMap(grid, maps, cm.pointer, {}, [np.array([centre])], cm.group_of, cm.steps, cm.engine, 0)
+        _a, _s, probe_notes = check_groups(chart, p, probe, iterations=iterations, strict_entry=strict_entry)
+        if any("outside_region" in v for v in probe_notes.values()):
+            notes["probe"] = "outside_region: the true attractor lies outside the region"
     label = np.full(grid.size, -1, dtype=int)
     for a_idx, a in enumerate(atts):
         for k in a.groups:
