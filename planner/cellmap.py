@@ -275,6 +275,7 @@ class Attractor:
     leap_time: float             # mean duration of one leap [s]
     work_per_leap: float         # motor work per leap [J]
     groups: list = field(default_factory=list)   # indices of the cell-map groups merged into it
+    advance: dict = field(default_factory=dict)  # base displacement per leap along x and y [m]
 
     @property
     def max_abs_multiplier(self):
@@ -348,7 +349,8 @@ def check_groups(chart: Chart, p, cm: CellMap, iterations=60, strict_entry=True,
             continue
         leap_time = (orb.flight_time + orb.stance_time)
         attractors.append(Attractor(orb.period, pts, cp, np.asarray(orb.multipliers), float(orb.climb_per_leap),
-                                    float(leap_time), float(orb.work / orb.period), [k]))
+                                    float(leap_time), float(orb.work / orb.period), [k],
+                                    advance_per_leap(chart, pts[0], p, orb.period, strict_entry)))
     return attractors, spurious, notes
 
 
@@ -414,6 +416,26 @@ def basins(chart: Chart, p, grid: Grid, maps=10, strict_entry=True, progress=Non
     label = np.array([remap.get(v, -1) for v in label], dtype=int)
     atts = [atts[i] for i in order]
     return Basins(chart, cm, atts, label, spurious, notes)
+
+
+def base_coordinate(model, phase, x, p, name):
+    base = np.array(model.f(f"{phase}_base")(x, p)).ravel()
+    names = [c["name"] for c in model.desc["coordinates"]]
+    return float(base[names.index(name)]) if name in names else 0.0
+
+
+def advance_per_leap(chart: Chart, s, p, leaps=1, strict_entry=True):
+    """Mean base displacement per leap along x and y over `leaps` maps from section point s
+    (y is the climb; x the distance a runner covers, e.g. the SLIP hopper)."""
+    from .poincare import poincare_map
+    model = chart.model
+    r = poincare_map(model, chart.section, s, p, leaps=leaps, strict_entry=strict_entry)
+    if not r.ok:
+        return {}
+    x0 = np.array(chart.section.to_state(s, p)).ravel()
+    last = r.trajectory.events[-1]
+    return {c: (base_coordinate(model, last.next_phase, last.x_plus, last.p, c)
+                - base_coordinate(model, chart.section.phase, x0, p, c)) / leaps for c in ("x", "y")}
 
 
 def height_of_section_point(chart: Chart, s, p):

@@ -68,7 +68,8 @@ def attractor_to_dict(a: Attractor):
             "chart_points": np.asarray(a.chart_points).tolist(),
             "multipliers": [[float(np.real(mu)), float(np.imag(mu))] for mu in a.multipliers],
             "max_abs_multiplier": a.max_abs_multiplier, "climb_per_leap": a.climb_per_leap,
-            "leap_time": a.leap_time, "work_per_leap": a.work_per_leap, "groups": list(a.groups)}
+            "leap_time": a.leap_time, "work_per_leap": a.work_per_leap, "groups": list(a.groups),
+            "advance_per_leap": a.advance}
 
 
 # -- the graph ------------------------------------------------------------------------------------

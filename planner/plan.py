@@ -307,12 +307,18 @@ def _search_sequence(tg, seq, start, goal, via, cost):
     segs = seq.segments
     via_ids = [n.id for n in via]
 
-    def climbs(nid):
+    def rate(nid):
+        # progress per leap along the sequence's coordinate (the climb, or a runner's distance)
         a = nodes[nid].attractor
-        return a is not None and a["climb_per_leap"] > 0
+        if a is None:
+            return 0.0
+        return a.get("advance_per_leap", {}).get(seq.coordinate, a["climb_per_leap"] if seq.coordinate == "y" else 0.0)
+
+    def climbs(nid):
+        return rate(nid) > 0
 
     def need(e, nid):
-        return max(int(e.get("leaps") or 1), 1) * nodes[nid].attractor["climb_per_leap"]
+        return max(int(e.get("leaps") or 1), 1) * rate(nid)
 
     counter = itertools.count()
     v0 = 1 if via_ids and via_ids[0] == start.id else 0

@@ -111,25 +111,32 @@ def test_height_aware_plan_waits_for_the_next_segment_when_the_first_is_too_shor
     assert roomy.switches[1]["kind"] == "passive" and roomy.switches[1]["at_height"] == pytest.approx(1.2)
     # 1 cm of the first terrain cannot hold the convergence of any new gait (climb ~ 0.1 m a leap)
     e = tg.G.edges[a.id, "psi0=0.5,d=0.5167"]
-    need = e["leaps"] * tg.node("psi0=0.5,d=0.5167").attractor["climb_per_leap"]
+    need = e["leaps"] * tg.node("psi0=0.5,d=0.5167").attractor["advance_per_leap"]["y"]
     assert need > 0.01
     short = plan_sequence(tg, load_terrain(_seq(tmp_path, TWO.format(h1=0.01), "b.toml")), a, b)
     assert short.found and short.verified
     kinds = [s["kind"] for s in short.switches]
     assert kinds == ["passive", "controlled"]
     p = tg.G.edges[a.id, "psi0=0.35,d=0.6833"]
-    want = 0.01 + p["leaps"] * tg.node("psi0=0.35,d=0.6833").attractor["climb_per_leap"]
+    a2 = tg.node("psi0=0.35,d=0.6833").attractor
+    assert a2["advance_per_leap"]["y"] == pytest.approx(a2["climb_per_leap"], rel=1e-9)   # two measurements
+    want = 0.01 + p["leaps"] * a2["advance_per_leap"]["y"]
     assert short.switches[1]["at_height"] == pytest.approx(want)
     assert short.simulation["height_gained"] >= 2.0
 
 
+def _descend(node):
+    a = node.result["attractors"][0]
+    a["climb_per_leap"] = a["advance_per_leap"]["y"] = -0.02
+
+
 def test_descending_gaits_are_refused_in_a_climb(tg, tmp_path):
     a, b = parse_node(tg, "psi0=0.35,d=0.5167"), parse_node(tg, "psi0=0.5,d=0.6833")
-    tg.node("psi0=0.5,d=0.5167").result["attractors"][0]["climb_per_leap"] = -0.02
+    _descend(tg.node("psi0=0.5,d=0.5167"))
     seq = load_terrain(_seq(tmp_path, TWO.format(h1=1.2)))
     pl = plan_sequence(tg, seq, a, b)
     assert pl.found and "psi0=0.5,d=0.5167" not in pl.path
-    tg.node("psi0=0.5,d=0.6833").result["attractors"][0]["climb_per_leap"] = -0.02
+    _descend(tg.node("psi0=0.5,d=0.6833"))
     pl = plan_sequence(tg, seq, a, b)
     assert not pl.found and "refused descending gaits" in pl.reason and "psi0=0.5,d=0.6833" in pl.reason
 
