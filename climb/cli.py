@@ -172,6 +172,43 @@ def cmd_run(args):
     print(" | ".join(head))
     for r in rows:
         print(" | ".join(r))
+    _run_plan(args.out)
+
+
+def _run_plan(out):
+    """The main job's ending (issue 9): a verified ParkourBot plan for the known terrain sequence
+    planner/terrains/parkourbot_narrowing.toml (d = 0.5167 m to 1.2 m, then 0.35 m), with figures."""
+    import os
+    from pathlib import Path
+
+    import climb.planner as planner_pkg
+    from climb.planner.graph import build_graph
+    from climb.planner.model import load_model
+    from climb.planner.plan import parse_node, plan_sequence
+    from climb.planner.plan_plots import plot_run
+    from climb.planner.terrain import load_terrain
+
+    t = time.perf_counter()
+    m = load_model("parkourbot")
+    seq = load_terrain(Path(planner_pkg.__file__).parent / "terrains" / "parkourbot_narrowing.toml")
+    tg = build_graph(m, "touchdown", ("psi0", [0.35, 0.5, 0.65]), ("d", [0.35, 0.5167]), {"zeta0_hat": 0.85},
+                     grid_shape=(10, 10), maps=5, erosion=1, check="simulation")
+    pl = plan_sequence(tg, seq, parse_node(tg, "psi0=0.35,d=0.5167"))
+    st = tg.stats
+    print(f"\nplan for a known terrain sequence (ParkourBot, zeta0_hat = 0.85; d = 0.5167 m up to 1.2 m, "
+          f"then 0.35 m up to 2 m): graph of {len(tg.nodes)} nodes, {tg.G.number_of_edges()} edges "
+          f"({st['edges_by_cells']} by cell mapping, {st['edges_by_simulation']} by simulation), "
+          f"{time.perf_counter() - t:.1f} s")
+    if not pl.found:
+        print(f"  no plan: {pl.reason}")
+        return
+    for s in pl.switches:
+        print(f"  {s['kind']:<10} {s['from']} -> {s['to']} at {s['at_height']:.3f} m")
+    sim = pl.simulation
+    print(f"  verified by simulation: {sim['leaps']} leaps, outcome {sim['outcome']}, "
+          f"height gained {sim['height_gained']:.3f} m")
+    figs = _graph_plots(tg, out, pl.path) + [plot_run(tg, pl, os.path.join(out, "parkourbot_plan_run.png"), seq)]
+    print("  figures: " + ", ".join(figs))
 
 
 def orbit_section(m, name):

@@ -112,6 +112,12 @@ def test_main_job(tmp_path):
         assert cells[3] == "yes" and float(cells[2]) < 1.0, row
     assert (tmp_path / "dsac_gait.png").stat().st_size > 50000
     assert (tmp_path / "parkourbot_gait.png").stat().st_size > 50000
+    # issue 9: the main job ends with a plan for a known terrain sequence, verified by simulation;
+    # Sec 6.4: at d = 0.35 m only a steep leg (psi0 = 0.65 here) climbs after the narrowing
+    assert "verified by simulation:" in out and "outcome completed" in out
+    assert "passive    psi0=0.65,d=0.5167 -> psi0=0.65,d=0.35 at 1.200 m" in out
+    for f in ("parkourbot_basins.png", "parkourbot_graph.png", "parkourbot_plan_run.png"):
+        assert (tmp_path / f).stat().st_size > 20000
 
 
 @pytest.mark.parametrize("args, want", [
