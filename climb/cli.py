@@ -175,6 +175,9 @@ def cmd_run(args):
     _run_plan(args.out)
 
 
+PARKOURBOT_CH6 = {"zeta0_hat": 0.85, "c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}
+
+
 def _run_plan(out):
     """The main job's ending (issue 9): a verified ParkourBot plan for the known terrain sequence
     planner/terrains/parkourbot_narrowing.toml (d = 0.5167 m to 1.2 m, then 0.35 m), with figures."""
@@ -191,12 +194,13 @@ def _run_plan(out):
     t = time.perf_counter()
     m = load_model("parkourbot")
     seq = load_terrain(Path(planner_pkg.__file__).parent / "terrains" / "parkourbot_narrowing.toml")
-    tg = build_graph(m, "touchdown", ("psi0", [0.35, 0.5, 0.65]), ("d", [0.35, 0.5167]), {"zeta0_hat": 0.85},
+    # Eq 5.3's damping as Table 5.1 prints it (the groups that reproduce Fig 5.6, docs/reproduction.md)
+    tg = build_graph(m, "touchdown", ("psi0", [0.35, 0.5, 0.65]), ("d", [0.35, 0.5167]), PARKOURBOT_CH6,
                      grid_shape=(10, 10), maps=5, erosion=1, check="simulation")
     pl = plan_sequence(tg, seq, parse_node(tg, "psi0=0.35,d=0.5167"))
     st = tg.stats
-    print(f"\nplan for a known terrain sequence (ParkourBot, zeta0_hat = 0.85; d = 0.5167 m up to 1.2 m, "
-          f"then 0.35 m up to 2 m): graph of {len(tg.nodes)} nodes, {tg.G.number_of_edges()} edges "
+    print(f"\nplan for a known terrain sequence (ParkourBot, zeta0_hat = 0.85, Table 5.1's printed damping groups; "
+          f"d = 0.5167 m up to 1.2 m, then 0.35 m up to 2.5 m): graph of {len(tg.nodes)} nodes, {tg.G.number_of_edges()} edges "
           f"({st['edges_by_cells']} by cell mapping, {st['edges_by_simulation']} by simulation), "
           f"{time.perf_counter() - t:.1f} s")
     if not pl.found:

@@ -327,6 +327,7 @@ def _search_sequence(tg, seq, start, goal, via, cost):
     parents = {}
     best = None
     refused = set()
+    too_high = {}        # (from, to, segment) -> (height needed to converge, height left)
     while heap:
         c, used, lid, k, nid, vi, parent = heapq.heappop(heap)
         key = (k, nid, vi)
@@ -350,13 +351,17 @@ def _search_sequence(tg, seq, start, goal, via, cost):
                 u_new = used + need(e, v)
                 if u_new <= segs[k].length:
                     heapq.heappush(heap, (c + wt, u_new, next(counter), k, v, vj, lid))
+                else:
+                    too_high.setdefault((nid, v, k), (need(e, v), segs[k].length - used))
             elif k + 1 < len(segs) and abs(nodes[v].terrain - segs[k + 1].value) <= 1e-9 * max(1, abs(segs[k + 1].value)) \
                     and climbs(nid):
                 u_new = need(e, v)
                 if u_new <= segs[k + 1].length:
                     heapq.heappush(heap, (c + wt, u_new, next(counter), k + 1, v, vj, lid))
+                else:
+                    too_high.setdefault((nid, v, k + 1), (u_new, segs[k + 1].length))
     if best is None:
-        reason = _sequence_reason(tg, seq, start, goal, nodes, refused)
+        reason = _sequence_reason(tg, seq, start, goal, nodes, refused, too_high)
         raise NoPlan(reason)
     # unwind
     chain = []
@@ -373,7 +378,7 @@ def _search_sequence(tg, seq, start, goal, via, cost):
     return path, heights, best[0]
 
 
-def _sequence_reason(tg, seq, start, goal, nodes, refused):
+def _sequence_reason(tg, seq, start, goal, nodes, refused, too_high):
     vals = [s.value for s in seq.segments]
     for k in range(len(vals) - 1):
         a, b = vals[k], vals[k + 1]
@@ -383,6 +388,10 @@ def _sequence_reason(tg, seq, start, goal, nodes, refused):
             return (f"no passive edge from {tg.terrain} = {fmt(a)} to {tg.terrain} = {fmt(b)} "
                     f"(segment {k + 1} to {k + 2})")
     extra = f"; refused descending gaits: {', '.join(sorted(refused))}" if refused else ""
+    if too_high:
+        (u, v, k), (h_need, h_left) = min(too_high.items(), key=lambda kv: kv[1][0] - kv[1][1])
+        extra += (f"; closest: {tg.G.edges[u, v]['kind']} {u} -> {v} needs {h_need:.3f} m to converge, "
+                  f"segment {k + 1} leaves {h_left:.3f} m")
     tgt = goal.id if goal is not None else f"the last segment ({tg.terrain} = {fmt(vals[-1])})"
     return (f"no height-aware plan from {start.id} to {tgt}: every route needs a switch that cannot converge "
             f"within the height left in its segment, or a gait that does not climb{extra}")
