@@ -105,7 +105,7 @@ class Node:
             outs = ", ".join(f"{k} {v}" for k, v in sorted(r["sink_outcomes"].items(), key=lambda kv: -kv[1]))
             extra = "; the true attractor lies outside the region" if "probe" in r["notes"] else ""
             return f"every cell maps to the sink ({outs}){extra}"
-        notes = sorted(set(r["notes"].values()))
+        notes = sorted(set(v.replace("outside_region: ", "") for v in r["notes"].values()))
         return f"{r['groups']} periodic group(s) of the cell map, none an attractor of the true map: " + "; ".join(notes)
 
     def leaps_to_converge(self):
@@ -246,9 +246,9 @@ def build_graph(model: Model, section: str, controller, terrain, settings=None, 
     sim = simulated_edges(tg, leaps=sim_leaps) if check == "simulation" else None
     _assemble(tg, cells, sim)
     outside = [n.id for n in nodes if any("outside_region" in v for v in n.result["notes"].values())]
-    outside_only = [n.id for n in nodes if n.id in outside and not n.attractor]
-    if region is not None and outside_only:
-        outside = outside_only
+    outside = [n.id for n in nodes if n.id in outside and not n.attractor]
+    # a region that holds no node's attractor is an input error; single nodes say why in their reason
+    if region is not None and outside and not any(n.attractor for n in nodes):
         raise ModelError(f"the region {lo.tolist()} .. {hi.tolist()} does not contain the attractor of "
                          f"{', '.join(outside)}: widen --region")
     tg.stats = {"maps": int(sum(r["maps"] for r in results)) + tg.stats.get("sim_maps", 0),
