@@ -251,6 +251,7 @@ def build_graph(model: Model, section: str, controller, terrain, settings=None, 
     if region is not None and outside and not any(n.attractor for n in nodes):
         raise ModelError(f"the region {lo.tolist()} .. {hi.tolist()} does not contain the attractor of "
                          f"{', '.join(outside)}: widen --region")
+    extra = dict(tg.stats)            # passive_maps, sim_maps, refuted_cell_edges
     tg.stats = {"maps": int(sum(r["maps"] for r in results)) + tg.stats.get("sim_maps", 0),
                 "seconds": round(time.perf_counter() - t0, 3),
                 "basin_seconds": round(sum(r["seconds"] for r in results), 3),
@@ -261,7 +262,7 @@ def build_graph(model: Model, section: str, controller, terrain, settings=None, 
                     "edges_by_both": len(set(cells) & set(sim)),
                     "edges_cells_only": len(set(cells) - set(sim)),
                     "edges_simulation_only": len(set(sim) - set(cells))}),
-                "regions_missing_attractor": outside}
+                "regions_missing_attractor": outside, **extra}
     return tg
 
 

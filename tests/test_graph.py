@@ -44,7 +44,8 @@ def test_graph_json_has_the_documented_fields(pk_graph):
 def test_every_cell_edge_is_confirmed_by_iterating_the_true_map(pk_graph):
     st = pk_graph.stats
     assert st["edges_by_cells"] > 0
-    assert st["edges_cells_only"] == 0
+    assert st["edges_cells_only"] == 0 and st["refuted_cell_edges"] == []
+    assert st["sim_maps"] > 0 and st["passive_maps"] > 0
     for u, v, e in pk_graph.G.edges(data=True):
         assert e["by_simulation"] is True
         if e["by_cells"]:
