@@ -476,8 +476,14 @@ def _graph_from_args(args):
     chart = Chart(m, section, keep=keep, ref=args.chart_ref)
     if not args.controller or not args.terrain:
         raise CliError("a graph needs --controller NAME=V1,V2,... and --terrain NAME=V1,V2,... (or --graph FILE)")
-    return build_graph(m, section, _name_values(args.controller, "controller"), _name_values(args.terrain, "terrain"),
-                       settings=_settings(args.set), grid_shape=parse_grid(args.grid, chart.ndim),
+    controller, terrain = _name_values(args.controller, "controller"), _name_values(args.terrain, "terrain")
+    valid = m.param_names + [g for g in m.group_names if g not in m.param_names]
+    for what, (name, _vals) in (("controller", controller), ("terrain", terrain)):
+        if name not in valid:
+            raise CliError(f"unknown {what} parameter '{name}' for model {m.name} (valid: {', '.join(valid)})")
+    grid = parse_grid(args.grid, chart.ndim) if args.grid else (30,) * chart.ndim
+    return build_graph(m, section, controller, terrain,
+                       settings=_settings(args.set), grid_shape=grid,
                        region=_region(args.region, chart.ndim), maps=args.maps, erosion=args.erosion,
                        check=args.check, scheduler=args.scheduler, workers=args.workers, cache=args.cache,
                        keep=keep, ref=args.chart_ref, strict_entry=not args.thesis_contact)
@@ -686,7 +692,7 @@ def build_parser():
         s.add_argument("--section", help="Poincare section (default: the model's first)")
         s.add_argument("--chart", metavar="C1,C2", help="coordinates kept of a 3-D section (the clock is solved)")
         s.add_argument("--chart-ref", type=float, metavar="TAU", help="solve the clock nearest this value (default pi)")
-        s.add_argument("--grid", default="30x30", metavar="NxM")
+        s.add_argument("--grid", metavar="NxM", help="cells per chart coordinate (default 30 each)")
         s.add_argument("--region", metavar="LO:HI,LO:HI", help="grid region per chart coordinate")
         s.add_argument("--maps", type=_positive_int, default=10, help="section maps per cell")
         s.add_argument("--erosion", type=int, default=1, choices=range(0, 20), metavar="CELLS")

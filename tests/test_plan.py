@@ -187,3 +187,21 @@ def test_plan_cli_errors_and_no_plan(graph_file, tmp_path):
     res = json.loads(out)
     assert res["found"] and res["verified"] and res["n_switches"] == len(res["switches"]) >= 2
     assert (tmp_path / "run.png").stat().st_size > 20000 and (tmp_path / "parkourbot_graph.png").exists()
+
+
+def test_graph_cli_json_and_one_line_errors(tmp_path):
+    rc, out, err = climb("graph", "slip_hopper", "--controller", "alpha=68deg", "--terrain", "dy=0")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "unknown controller parameter 'alpha'" in err
+    rc, out, err = climb("graph", "slip_hopper", "--controller", "alpha0=68deg", "--terrain", "dy=0",
+                         "--region", "1.5:1.6", "--grid", "6", "--maps", "2", "--cache", str(tmp_path / "c"))
+    assert rc == 2 and "does not contain the attractor" in err and len(err.strip().splitlines()) == 1
+    rc, out, err = climb("graph", "slip_hopper", "--controller", "alpha0=68deg,68.2857deg", "--terrain", "dy=0",
+                         "--region", "0.93:1.0", "--grid", "12", "--maps", "3", "--workers", "1", "--json")
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["section"] == {"name": "apex", "chart": ["y"]} and d["grid"]["shape"] == [12]
+    assert [n["gait"]["period"] for n in d["nodes"]] == [1, 1]
+    # Fig 6.4a: both angles are on the stable branch (slopes +0.16 .. +0.45 with E = 1668.4 J)
+    assert all(0 < n["gait"]["max_abs_multiplier"] < 1 for n in d["nodes"])
+    kinds = {(e["from"], e["to"]): e["kind"] for e in d["edges"]}
+    assert set(kinds.values()) <= {"controlled"}
