@@ -243,7 +243,8 @@ def build_graph(model: Model, section: str, controller, terrain, settings=None, 
     tg = TransitionGraph(model, chart, grid, cname, tname, cvals, tvals, nodes, G, settings, int(maps), int(erosion),
                          bool(strict_entry))
     cells = cell_edges(tg)
-    sim = simulated_edges(tg, leaps=sim_leaps) if check == "simulation" else None
+    sim = simulated_edges(tg, leaps=sim_leaps, scheduler=scheduler, workers=workers, cache=cache, root=root) \
+        if check == "simulation" else None
     _assemble(tg, cells, sim)
     outside = [n.id for n in nodes if any("outside_region" in v for v in n.result["notes"].values())]
     outside = [n.id for n in nodes if n.id in outside and not n.attractor]
@@ -309,36 +310,52 @@ def cell_edges(tg):
     return edges
 
 
-def simulated_edges(tg, leaps=40):
+def switch_task(task: dict) -> dict:
+    """Iterate the true map `leaps` times from each switched state (a worker task: plain data)."""
+    m = load_model(task["model"], root=task.get("root"))
+    chart = Chart(m, task["section"], keep=task.get("keep"), ref=task.get("ref"))
+    S = np.asarray(task["starts"], float)
+    P = np.asarray(task["params"], float)
+    path = [chart.project(S)]
+    ok = np.ones(len(S), bool)
+    for _ in range(task["leaps"]):
+        res = batch_map(m, chart.section, S, P, leaps=1, strict_entry=task["strict_entry"])
+        ok &= res.ok
+        S = np.where(np.isfinite(res.images), res.images, S)
+        path.append(chart.project(S))
+    return {"ok": ok.tolist(), "path": np.stack(path, axis=1).tolist()}
+
+
+def simulated_edges(tg, leaps=40, scheduler=None, workers=None, cache=None, root=None):
     """{(from, to): attributes} of the candidate switches whose true-map run from the switched
-    state converges to the target's attractor (within half a cell, and stays)."""
+    state converges to the target's attractor (within half a cell, and stays). One task per
+    source node (local processes or Dask, cached like the basins)."""
     cands = _candidates(tg)
     if not cands:
         return {}
-    S = np.array([np.asarray(s.attractor["points"][0]) for s, _d, _k in cands])
-    P = np.array([d.params for _s, d, _k in cands])
-    path = [tg.chart.project(S)]
-    ok = np.ones(len(S), bool)
-    with Progress(leaps, f"simulating {len(S)} switches") as bar:
-        for _ in range(leaps):
-            res = batch_map(tg.model, tg.chart.section, S, P, leaps=1, strict_entry=tg.strict_entry)
-            ok &= res.ok
-            S = np.where(np.isfinite(res.images), res.images, S)
-            path.append(tg.chart.project(S))
-            bar.step()
+    by_source = {}
+    for c in cands:
+        by_source.setdefault(c[0].id, []).append(c)
+    groups = list(by_source.values())
+    tasks = [{"model": tg.model.name, "root": None if root is None else str(root), "section": tg.chart.section.name,
+              "keep": tg.chart.keep if tg.chart.solve else None, "ref": tg.chart.ref, "strict_entry": tg.strict_entry,
+              "leaps": int(leaps), "starts": [list(map(float, s.attractor["points"][0])) for s, _d, _k in grp],
+              "params": [[float(v) for v in d.params] for _s, d, _k in grp]} for grp in groups]
+    with Progress(len(tasks), f"simulating {len(cands)} switches") as bar:
+        results = run_tasks(switch_task, tasks, scheduler=scheduler, workers=workers, cache=cache, progress=bar)
     tg.stats["sim_maps"] = len(cands) * leaps
-    path = np.stack(path, axis=1)
     edges = {}
     half = 0.5 * tg.grid.cell
-    for i, (s, d, kind) in enumerate(cands):
-        if not ok[i]:
-            continue
-        att = np.asarray(d.attractor["chart_points"])
-        near = np.array([np.min(np.max(np.abs(att - c) / half, axis=1)) <= 1.0 for c in path[i]])
-        if not near[-1]:
-            continue
-        first = len(near) - int(np.argmin(near[::-1])) if not np.all(near) else 0
-        edges[(s.id, d.id)] = {"kind": kind, "leaps": int(first)}
+    for grp, res in zip(groups, results):
+        for (s, d, kind), ok, path in zip(grp, res["ok"], res["path"]):
+            if not ok:
+                continue
+            att = np.asarray(d.attractor["chart_points"])
+            near = np.array([np.min(np.max(np.abs(att - np.asarray(c)) / half, axis=1)) <= 1.0 for c in path])
+            if not near[-1]:
+                continue
+            first = len(near) - int(np.argmin(near[::-1])) if not np.all(near) else 0
+            edges[(s.id, d.id)] = {"kind": kind, "leaps": int(first)}
     return edges
 
 
