@@ -205,3 +205,34 @@ def test_graph_cli_json_and_one_line_errors(tmp_path):
     assert all(0 < n["gait"]["max_abs_multiplier"] < 1 for n in d["nodes"])
     kinds = {(e["from"], e["to"]): e["kind"] for e in d["edges"]}
     assert set(kinds.values()) <= {"controlled"}
+
+
+def test_sec_6_1_step_down_with_a_real_drop(slip, tmp_path):
+    """Sec 6.1 with a physical 2 cm drop at E = 1700 J (docs/planning.md, the energy window
+    1677.9-1718.0 J): the 69.1429 deg gait has no passive edge onto the lower ground (it fails,
+    Fig 6.5), the 67.4286 deg gait has one, and the verified plan switches before the step (Fig 6.6)."""
+    tg = build_graph(slip, "apex", ("alpha0", ["67.4286deg", "69.1429deg"]), ("dy", [0.0, -0.02]), {"E": 1700},
+                     grid_shape=(40,), region=([0.88], [1.06]), maps=4, check="simulation", workers=1, progress=False)
+    steep, shallow = "alpha0=1.20677", "alpha0=1.17685"
+    assert not tg.G.has_edge(f"{steep},dy=0", f"{steep},dy=-0.02")
+    assert tg.G.has_edge(f"{shallow},dy=0", f"{shallow},dy=-0.02")
+    seq = load_terrain(_seq(tmp_path, 'parameter = "dy"\ncoordinate = "x"\n[[segment]]\nfrom = 0\nto = 20\nvalue = 0\n'
+                                      '[[segment]]\nfrom = 20\nto = 40\nvalue = -0.02\n'))
+    pl = plan_sequence(tg, seq, parse_node(tg, "alpha0=69.1429deg,dy=0"))
+    assert pl.found and pl.verified and pl.simulation["height_gained"] >= 20.0
+    assert [s["kind"] for s in pl.switches] == ["controlled", "passive"]
+    assert pl.path == [f"{steep},dy=0", f"{shallow},dy=0", f"{shallow},dy=-0.02"]
+
+
+@pytest.mark.parametrize("E, fails", [(1668.4, False), (1700.0, True)])
+def test_sec_6_1_energy_window_by_direct_simulation(slip, E, fails):
+    # below E = 1677.9 J the 69.1429 deg gait survives a real 2 cm drop; inside the window it fails
+    # on the first leap over the lower ground (the apex falls below touch-down height)
+    from climb.planner.poincare import Section, find_fixed_point, poincare_map
+    p = slip.with_params({"alpha0": "69.1429deg", "E": E})
+    orb = find_fixed_point(slip, "apex", p, guesses=[[0.945]], warmup=0)
+    assert -1 < orb.multipliers[0].real < 0          # Fig 6.4a: stable on level ground
+    r = poincare_map(slip, Section(slip, "apex"), orb.points[0], p, leaps=20, changes=[(1, {"dy": -0.02})])
+    assert r.ok is (not fails)
+    if fails:
+        assert r.outcome == "never_touched_down"
