@@ -543,8 +543,8 @@ def cmd_plan(args):
         if tg.model.name != args.model:
             raise CliError(f"graph file {args.graph} is a graph of {tg.model.name}, not {args.model}")
     else:
-        seq_check = load_terrain(args.terrain_sequence) if args.terrain_sequence else None  # bad file: fail early
-        del seq_check
+        if args.terrain_sequence:
+            load_terrain(args.terrain_sequence)     # a bad file fails before any basin is computed
         tg = _graph_from_args(args)
     start = parse_node(tg, getattr(args, "from"))
     via = [parse_node(tg, v) for v in args.via or []]

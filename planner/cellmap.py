@@ -30,7 +30,7 @@ from scipy import ndimage, optimize
 
 from .batch import batch_map
 from .model import Model, ModelError
-from .poincare import NoOrbit, Section, _height, find_fixed_point
+from .poincare import NoOrbit, Section, find_fixed_point
 
 
 # -- grids ------------------------------------------------------------------------------------
@@ -437,8 +437,3 @@ def advance_per_leap(chart: Chart, s, p, leaps=1, strict_entry=True):
     return {c: (base_coordinate(model, last.next_phase, last.x_plus, last.p, c)
                 - base_coordinate(model, chart.section.phase, x0, p, c)) / leaps for c in ("x", "y")}
 
-
-def height_of_section_point(chart: Chart, s, p):
-    """Height of the base at a section point (0 for sections that drop y)."""
-    x = np.array(chart.section.to_state(s, p)).ravel()
-    return _height(chart.model, chart.section.phase, x, p)

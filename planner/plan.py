@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from .cellmap import height_of_section_point
+from .cellmap import base_coordinate
 from .graph import TransitionGraph, fmt
 from .model import ModelError, parse_value
 from .poincare import poincare_map
@@ -158,12 +158,6 @@ def plan_path(tg: TransitionGraph, start, goal, via=(), cost="switches", method=
 
 
 # -- simulation -----------------------------------------------------------------------------------------
-def _progress(model, phase, x, p, coord):
-    base = np.array(model.f(f"{phase}_base")(x, p)).ravel()
-    names = [c["name"] for c in model.desc["coordinates"]]
-    return float(base[names.index(coord)]) if coord in names else 0.0
-
-
 class Runner:
     """Leap-by-leap true-map runs that keep the climber's height (the section drops it)."""
 
@@ -175,11 +169,11 @@ class Runner:
     def leap(self, s, p):
         r = poincare_map(self.model, self.section, s, p, leaps=1, sim=self.sim, record=True)
         x0 = np.array(self.section.to_state(s, p)).ravel()
-        h0 = _progress(self.model, self.section.phase, x0, p, self.coord)
+        h0 = base_coordinate(self.model, self.section.phase, x0, p, self.coord)
         if not r.ok:
             return None, 0.0, r.outcome, r.trajectory
         last = r.trajectory.events[-1]
-        h1 = _progress(self.model, last.next_phase, last.x_plus, last.p, self.coord)
+        h1 = base_coordinate(self.model, last.next_phase, last.x_plus, last.p, self.coord)
         return r.s, h1 - h0, "completed", r.trajectory
 
 

@@ -24,10 +24,6 @@ def _unit(model, name):
     return ""
 
 
-def _axis_label(tg, name):
-    return name
-
-
 def plot_basins(tg, path, nodes=None):
     """One panel per node (rows: terrain, columns: controller): basin, eroded basin, attractor."""
     ctrl, terr = tg.controllers, tg.terrains
