@@ -486,7 +486,7 @@ def _graph_from_args(args):
                        settings=_settings(args.set), grid_shape=grid,
                        region=_region(args.region, chart.ndim), maps=args.maps, erosion=args.erosion,
                        check=args.check, scheduler=args.scheduler, workers=args.workers, cache=args.cache,
-                       keep=keep, ref=args.chart_ref, strict_entry=not args.thesis_contact)
+                       keep=keep, ref=args.chart_ref, strict_entry=not args.thesis_contact, passive=args.passive)
 
 
 def _graph_plots(tg, folder, plan_path=None):
@@ -697,6 +697,9 @@ def build_parser():
         s.add_argument("--maps", type=_positive_int, default=10, help="section maps per cell")
         s.add_argument("--erosion", type=int, default=1, choices=range(0, 20), metavar="CELLS")
         s.add_argument("--check", choices=("cells", "simulation"), default="cells")
+        s.add_argument("--passive", choices=("mapped", "direct"), default="mapped",
+                       help="passive edge: the attractor mapped once in the new terrain (Fig 6.7, default) "
+                            "or the attractor itself in the new basin")
         s.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler (default: local processes)")
         s.add_argument("--workers", type=_positive_int, help="local processes (default: the CPU count)")
         s.add_argument("--cache", metavar="DIR", help="keep finished basins here; a rerun resumes")

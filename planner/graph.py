@@ -134,6 +134,7 @@ class TransitionGraph:
     erosion: int
     strict_entry: bool
     stats: dict = field(default_factory=dict)
+    passive_reading: str = "mapped"
 
     def node(self, nid) -> Node:
         for n in self.nodes:
@@ -173,6 +174,7 @@ class TransitionGraph:
                 "controllers": self.controllers, "terrains": self.terrains, "settings": self.settings,
                 "nodes": nodes, "edges": edges, "section": self.chart.describe(),
                 "grid": {**self.grid.to_dict(), "maps": self.maps, "erosion": self.erosion},
+                "passive_reading": self.passive_reading,
                 "strict_entry": self.strict_entry, "stats": self.stats}
 
     def write(self, path):
@@ -201,7 +203,7 @@ def _region(chart, plist, region):
 
 def build_graph(model: Model, section: str, controller, terrain, settings=None, grid_shape=(30, 30), region=None,
                 maps=10, erosion=1, check=None, scheduler=None, workers=None, cache=None, keep=None, ref=None,
-                strict_entry=True, iterations=60, sim_leaps=40, root=None, progress=True):
+                strict_entry=True, iterations=60, sim_leaps=40, root=None, progress=True, passive="mapped"):
     """controller, terrain: (NAME, [values]). Returns a TransitionGraph (see the module doc)."""
     t0 = time.perf_counter()
     settings = dict(settings or {})
@@ -218,6 +220,8 @@ def build_graph(model: Model, section: str, controller, terrain, settings=None, 
     for what, vals in (("controller", cvals), ("terrain", tvals)):
         if len(set(vals)) != len(vals) or not vals:
             raise ModelError(f"the {what} values must be distinct and at least one, got {vals}")
+    if passive not in PASSIVE_READINGS:
+        raise ModelError(f"unknown passive reading '{passive}' (valid: {', '.join(PASSIVE_READINGS)})")
     if check not in (None, "cells", "simulation"):
         raise ModelError(f"unknown check '{check}' (valid: cells, simulation)")
     base = model.with_params(settings)
@@ -241,8 +245,8 @@ def build_graph(model: Model, section: str, controller, terrain, settings=None, 
     for n in nodes:
         G.add_node(n.id)
     tg = TransitionGraph(model, chart, grid, cname, tname, cvals, tvals, nodes, G, settings, int(maps), int(erosion),
-                         bool(strict_entry))
-    cells = cell_edges(tg)
+                         bool(strict_entry), passive_reading=passive)
+    cells = cell_edges(tg, passive)
     sim = simulated_edges(tg, leaps=sim_leaps, scheduler=scheduler, workers=workers, cache=cache, root=root) \
         if check == "simulation" else None
     _assemble(tg, cells, sim)
@@ -282,11 +286,20 @@ def _candidates(tg):
     return out
 
 
-def cell_edges(tg):
-    """{(from, to): attributes} of Algorithm 1 on the eroded basins."""
+PASSIVE_READINGS = ("mapped", "direct")
+
+
+def cell_edges(tg, passive_reading="mapped"):
+    """{(from, to): attributes} of Algorithm 1 on the eroded basins.
+
+    passive_reading: "mapped" (Fig 6.7: the attractor mapped once with the new terrain's
+    parameters must land in the target's basin) or "direct" (the attractor's section point itself
+    must lie in the target's basin, Algorithm 1's text read literally)."""
+    if passive_reading not in PASSIVE_READINGS:
+        raise ModelError(f"unknown passive reading '{passive_reading}' (valid: {', '.join(PASSIVE_READINGS)})")
     cands = _candidates(tg)
     edges = {}
-    passive = [(s, d) for s, d, k in cands if k == "passive"]
+    passive = [(s, d) for s, d, k in cands if k == "passive" and passive_reading == "mapped"]
     # the passive switch: the attractor's points mapped once with the new terrain (Fig 6.7)
     mapped = {}
     if passive:
@@ -300,7 +313,7 @@ def cell_edges(tg):
             mapped[(s.id, d.id)] = tg.chart.project(res.images[k:k + q])
             k += q
     for s, d, kind in cands:
-        pts = mapped[(s.id, d.id)] if kind == "passive" else np.asarray(s.attractor["chart_points"])
+        pts = mapped[(s.id, d.id)] if (s.id, d.id) in mapped else np.asarray(s.attractor["chart_points"])
         cells = tg.grid.index(pts)
         eroded = d.basin()
         if np.all(cells >= 0) and np.all(eroded.ravel()[cells]):
@@ -399,6 +412,6 @@ def load_graph(path, model=None) -> TransitionGraph:
             G.add_edge(e["from"], e["to"], **{k: v for k, v in e.items() if k not in ("from", "to")})
         return TransitionGraph(m, chart, grid, d["controller"], d["terrain"], d["controllers"], d["terrains"], nodes,
                                G, d.get("settings", {}), int(g["maps"]), int(g["erosion"]), bool(d["strict_entry"]),
-                               d.get("stats", {}))
+                               d.get("stats", {}), d.get("passive_reading", "mapped"))
     except (KeyError, TypeError) as exc:
         raise ModelError(f"graph file {path} is not a climb graph (missing {exc})") from None

@@ -154,3 +154,17 @@ def test_a_write_that_fails_leaves_nothing_half_written(tmp_path, monkeypatch):
         cache.put({"a": 1}, {"r": 2})
     assert os.listdir(tmp_path) == []
     assert cache.get({"a": 1}) is None
+
+
+def test_the_direct_passive_reading_tests_the_attractor_itself(pk_graph):
+    from climb.planner.graph import cell_edges
+    direct = cell_edges(pk_graph, "direct")
+    for u in pk_graph.nodes:
+        for v in pk_graph.nodes:
+            if u.controller != v.controller or u.terrain == v.terrain:
+                continue
+            cell = pk_graph.grid.index(u.attractor["chart_points"])[0]
+            inside = cell >= 0 and v.basin().ravel()[cell]
+            assert ((u.id, v.id) in direct) == bool(inside)
+    with pytest.raises(ModelError, match="unknown passive reading"):
+        cell_edges(pk_graph, "teleport")
