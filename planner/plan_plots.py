@@ -24,6 +24,11 @@ def _unit(model, name):
     return ""
 
 
+def _val(tg, name, v):
+    """A parameter value as printed on figures: angles also in degrees."""
+    return f"{fmt(v)} ({np.degrees(v):.4g}°)" if _unit(tg.model, name) == "rad" else fmt(v)
+
+
 def plot_basins(tg, path, nodes=None):
     """One panel per node (rows: terrain, columns: controller): basin, eroded basin, attractor."""
     ctrl, terr = tg.controllers, tg.terrains
@@ -53,9 +58,9 @@ def plot_basins(tg, path, nodes=None):
                         color="0.4")
             ax.grid(False)
             if i == 0:
-                ax.set_title(f"{tg.controller} = {fmt(c)}", fontsize=8)
+                ax.set_title(f"{tg.controller} = {_val(tg, tg.controller, c)}", fontsize=8)
             if j == 0:
-                ax.set_ylabel(f"{tg.terrain} = {fmt(t)}\n" + (tg.chart.keep[1] if g.ndim == 2 else ""), fontsize=8)
+                ax.set_ylabel(f"{tg.terrain} = {_val(tg, tg.terrain, t)}\n" + (tg.chart.keep[1] if g.ndim == 2 else ""), fontsize=8)
             if i == len(terr) - 1:
                 ax.set_xlabel(tg.chart.keep[0], fontsize=8)
     handles = [Patch(color=BASIN_COLORS(1), label="basin"), Patch(color=BASIN_COLORS(2), label=f"eroded (r = {tg.erosion})"),
@@ -84,15 +89,15 @@ def plot_graph(tg, path, plan_path=None):
         x, y = pos[n.id]
         ok = n.attractor is not None
         ax.plot(x, y, "o", ms=11, mfc="#2171b5" if ok else "white", mec="k", zorder=3)
-        if ok and n.attractor["climb_per_leap"] <= 0:
+        if ok and n.attractor["climb_per_leap"] < -1e-6:      # (a runner on level ground: 0)
             ax.plot(x, y, "v", ms=5, color="white", zorder=4)
     if plan_path:
         for k, nid in enumerate(plan_path):
             x, y = pos[nid]
             ax.annotate("start" if k == 0 else "goal" if k == len(plan_path) - 1 else "",
                         (x, y), xytext=(8, 8), textcoords="offset points", fontsize=7, color="#d62728")
-    ax.set_xticks(range(len(ctrl)), [fmt(c) for c in ctrl])
-    ax.set_yticks(range(len(terr)), [fmt(t) for t in terr])
+    ax.set_xticks(range(len(ctrl)), [_val(tg, tg.controller, c).replace(" (", "\n(") for c in ctrl])
+    ax.set_yticks(range(len(terr)), [_val(tg, tg.terrain, t) for t in terr])
     cu, tu = _unit(tg.model, tg.controller), _unit(tg.model, tg.terrain)
     ax.set_xlabel(f"controller {tg.controller}" + (f" [{cu}]" if cu else ""))
     ax.set_ylabel(f"terrain {tg.terrain}" + (f" [{tu}]" if tu else ""))
