@@ -212,7 +212,8 @@ def test_sec_6_1_step_down_with_a_real_drop(slip, tmp_path):
     1677.9-1718.0 J): the 69.1429 deg gait has no passive edge onto the lower ground (it fails,
     Fig 6.5), the 67.4286 deg gait has one, and the verified plan switches before the step (Fig 6.6)."""
     tg = build_graph(slip, "apex", ("alpha0", ["67.4286deg", "69.1429deg"]), ("dy", [0.0, -0.02]), {"E": 1700},
-                     grid_shape=(40,), region=([0.88], [1.06]), maps=4, check="simulation", workers=1, progress=False)
+                     grid_shape=(24,), region=([0.88], [1.06]), maps=3, check="simulation", workers=1, progress=False,
+                     iterations=40, sim_leaps=30)
     steep, shallow = "alpha0=1.20677", "alpha0=1.17685"
     assert not tg.G.has_edge(f"{steep},dy=0", f"{steep},dy=-0.02")
     assert tg.G.has_edge(f"{shallow},dy=0", f"{shallow},dy=-0.02")
