@@ -510,8 +510,11 @@ def cmd_graph(args):
         _emit_json(d)
         return
     st = d["stats"]
+    sec = d["section"]
+    sec_text = f"{sec['name']} in ({', '.join(sec['chart'])})" + (
+        f", {sec['solved']} from guard {sec['from_guard']} = 0 nearest {sec['reference']:.4g}" if sec.get("solved") else "")
     print(f"{tg.model.desc['title']}: {len(tg.nodes)} nodes ({st['nodes_with_gait']} with a gait), "
-          f"{tg.G.number_of_edges()} edges; section {d['section']}; grid {d['grid']['shape']} "
+          f"{tg.G.number_of_edges()} edges; section {sec_text}; grid {'x'.join(map(str, d['grid']['shape']))} "
           f"({tg.maps} maps a cell, erosion {tg.erosion}); {st['maps']} maps in {st['seconds']:.1f} s ({', '.join(st['engine'])})")
     for n in d["nodes"]:
         g = n["gait"]
