@@ -54,8 +54,8 @@ def main():
     cases = {
         "parkourbot": dict(section="touchdown", controller=("psi0", [0.2, 0.35, 0.5, 0.65]),
                            terrain=("d", [0.35, 0.5167, 0.6833, 0.85]),
-                           # Table 5.1's printed damping as the groups of Eq 5.3 (reproduces Fig 5.6)
-                           settings={"zeta0_hat": 0.85, "c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}),
+                           # the spec's default drag reading of Eq 5.3 (reproduces Fig 5.6)
+                           settings={"zeta0_hat": 0.85}),
         "dsac": dict(section="release", controller=("A", [0.5, 0.76, 1.02, 1.28, 1.54, 1.8]),
                      terrain=("d_wall", [0.03, 0.04, 0.05, 0.06, 0.07]), settings={"I1": 1e-3, "omega": 8},
                      region=([0.0, -12.0], [1.0, 0.0]), strict_entry=False),

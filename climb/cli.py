@@ -224,7 +224,8 @@ def cmd_run(args):
     _run_plan(args.out)
 
 
-PARKOURBOT_CH6 = {"zeta0_hat": 0.85, "c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}
+# Sec 6.4: zeta0_hat = 0.85; the damping is the spec's default drag reading of Eq 5.3 (reproduces Fig 5.6)
+PARKOURBOT_CH6 = {"zeta0_hat": 0.85}
 
 
 def _run_plan(out):
@@ -248,7 +249,7 @@ def _run_plan(out):
                      grid_shape=(10, 10), maps=5, erosion=1, check="simulation")
     pl = plan_sequence(tg, seq, parse_node(tg, "psi0=0.35,d=0.5167"))
     st = tg.stats
-    print(f"\nplan for a known terrain sequence (ParkourBot, zeta0_hat = 0.85, Table 5.1's printed damping groups; "
+    print(f"\nplan for a known terrain sequence (ParkourBot, zeta0_hat = 0.85, the drag reading of Eq 5.3; "
           f"d = 0.5167 m up to 1.2 m, then 0.35 m up to 2.5 m): graph of {len(tg.nodes)} nodes, {tg.G.number_of_edges()} edges "
           f"({st['edges_by_cells']} by cell mapping, {st['edges_by_simulation']} by simulation), "
           f"{time.perf_counter() - t:.1f} s")
