@@ -420,7 +420,7 @@ def canon(e):
 
 def is_zero_symbolic(e):
     try:
-        e = sp.together(sp.sympify(e))
+        e = sp.together(sp.sympify(e, strict=True))
         num, _den = sp.fraction(e)
         return canon(num) == 0
     except Exception:  # noqa: BLE001 - simplification is best effort
@@ -507,7 +507,7 @@ def evaluate(expr, pts):
                 r = None
             vals.append(np.nan if r is None else float(r))
         return np.array(vals, dtype=complex)
-    expr = sp.sympify(expr)
+    expr = sp.sympify(expr, strict=True)
     missing = sorted(s.name for s in expr.free_symbols if s.name not in pts)
     if missing:
         raise AuditError(f"no values for {', '.join(missing)}")
@@ -582,7 +582,7 @@ def fmt_num(z):
 def split_terms(e):
     """Top-level terms of an expression in the printed grouping: sums are split and
     products distribute over a sum factor; powers and functions stay whole."""
-    e = sp.sympify(e)
+    e = sp.sympify(e, strict=True)
     if e.is_Add:
         out = []
         for a in e.args:
@@ -686,7 +686,7 @@ class _Evaluator:
         self.tree = {}
 
     def __call__(self, e):
-        e = sp.sympify(e)
+        e = sp.sympify(e, strict=True)
         if e not in self.cache:
             x = e.xreplace(self.binds) if self.binds else e
             missing = sorted(s.name for s in x.free_symbols if s.name not in self.pts)
@@ -987,14 +987,14 @@ class Auditor:
             if isinstance(v, sp.MatrixBase):
                 extra[k] = sp.Matrix(v)
             else:
-                binds[S(k)] = sp.sympify(v)
+                binds[S(k)] = sp.sympify(v, strict=True)
         for k, v in item.raw.get("define", {}).items():
             extra[k] = parse(v, f"{where}: define {k}", extra)
         e = parse(text, where, extra)
         mapping = _build_subs(self.mapping_for(item), where)
 
         def apply(x):
-            return sp.sympify(x).xreplace(mapping)
+            return sp.sympify(x, strict=True).xreplace(mapping)
         if isinstance(e, sp.MatrixBase):
             return e.applyfunc(apply), mapping, binds
         return apply(e), mapping, binds
@@ -1058,14 +1058,14 @@ class Auditor:
     # changes is reported with that reading's remaining changes.
     def compare(self, item, P, D, mapping, binds=None, suffix=""):
         fix = _build_subs(item.raw.get("fix"), item.where)
-        res = self._compare_one(item, P, sp.sympify(D).xreplace(fix) if fix else D, mapping, binds, suffix)
+        res = self._compare_one(item, P, sp.sympify(D, strict=True).xreplace(fix) if fix else D, mapping, binds, suffix)
         readings = item.raw.get("readings") or []
         if res["status"] != "differs" or not readings:
             return res
         for rd in readings:
             name = str(rd.get("name", "reading"))
             label = f"the alternative reading '{name}'" + (f" ({rd['description']})" if rd.get("description") else "")
-            Dr = sp.sympify(D).xreplace(_build_subs(rd.get("fix"), f"{item.where} readings.{name}"))
+            Dr = sp.sympify(D, strict=True).xreplace(_build_subs(rd.get("fix"), f"{item.where} readings.{name}"))
             rr = self._compare_one(item, P, Dr, mapping, binds, f"{suffix}/{name}")
             if rr["status"] == "equal":
                 return {**rr, "status": "alternative_reading", "reading": name,
@@ -1093,14 +1093,14 @@ class Auditor:
         inv, expr_inv = _inverse_mapping(mapping, item_symbols)
 
         def to_paper(e):
-            e = sp.sympify(e)
+            e = sp.sympify(e, strict=True)
             e = e.subs(expr_inv) if expr_inv else e
             return e.xreplace(inv)
         out = {"printed": sstr(to_paper(P))}
-        Pv = sp.sympify(P).xreplace(binds)
-        diff = Pv - sp.sympify(D)
+        Pv = sp.sympify(P, strict=True).xreplace(binds)
+        diff = Pv - sp.sympify(D, strict=True)
         rng = np.random.RandomState(_seed(item.key + suffix))
-        syms = set(Pv.free_symbols) | set(sp.sympify(D).free_symbols)
+        syms = set(Pv.free_symbols) | set(sp.sympify(D, strict=True).free_symbols)
         if is_zero_symbolic(diff):
             return {**out, "status": "equal", "detail": "symbolically equal" +
                     (" after the declared substitutions" if mapping else ""), "method": "symbolic"}
@@ -1115,7 +1115,7 @@ class Auditor:
         ce = {"point": {s: float(f"{pts[s][k]:.6g}") for s in sorted(pts)},
               "printed": fmt_num(vP[k]), "derived": fmt_num(vD[k])}
         ev = _Evaluator({k: v[:N_EXPLAIN] for k, v in pts.items()}, binds)
-        changes, fixed = explain_difference(sp.sympify(P), sp.sympify(D), ev, self.ctx)
+        changes, fixed = explain_difference(sp.sympify(P, strict=True), sp.sympify(D, strict=True), ev, self.ctx)
         if fixed is not None and np.all(close(evaluate(fixed.xreplace(binds), pts), vD)):
             corrected = to_paper(fixed)
         else:
@@ -1179,7 +1179,7 @@ class Auditor:
         Dm = sp.Matrix(D) if isinstance(D, sp.MatrixBase) else sp.Matrix([D])
         syms = set(Dm.free_symbols)
         for v in binds.values():
-            syms |= set(sp.Matrix(v).free_symbols) if isinstance(v, sp.MatrixBase) else set(sp.sympify(v).free_symbols)
+            syms |= set(sp.Matrix(v).free_symbols) if isinstance(v, sp.MatrixBase) else set(sp.sympify(v, strict=True).free_symbols)
         rng = np.random.RandomState(_seed(item.key))
         pts = sample_points(syms, self.ctx, rng)
         n = N_POINTS
@@ -1274,7 +1274,7 @@ class Auditor:
             if callable(D) and not isinstance(D, sp.Basic):
                 fn = D
             else:
-                derived_expr = sp.sympify(D)
+                derived_expr = sp.sympify(D, strict=True)
         mapping = _build_subs(mapping_raw, where)
         inv = {v: k for k, v in mapping.items() if isinstance(v, sp.Symbol)}
         if formula is not None and derived_expr is not None and derived_expr.free_symbols:

@@ -41,7 +41,7 @@ class Builder:
         presc = ph.prescribed_subs
 
         def c(e):
-            return conv(sp.sympify(e).xreplace(presc))
+            return conv(sp.sympify(e, strict=True).xreplace(presc))
 
         def cm(m):
             return conv.matrix(sp.Matrix(m).xreplace(presc))

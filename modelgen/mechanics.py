@@ -111,7 +111,7 @@ def derive_phase(spec: Spec, phname: str) -> PhaseModel:
     to_phase.update({S(k + "_dot"): v for k, v in base_dot.items()})
 
     def inphase(expr):
-        return sp.sympify(expr).xreplace(to_phase)
+        return sp.sympify(expr, strict=True).xreplace(to_phase)
 
     def rate(expr):
         e = inphase(expr)

@@ -60,7 +60,7 @@ def coordinate_scale(dim, scales):
 
 def to_groups(expr, nd: Nondim, spec: Spec, what: str):
     """Rewrite a dimensionless expression of parameters in terms of the groups."""
-    e = sp.sympify(expr).xreplace(nd.solution)
+    e = sp.sympify(expr, strict=True).xreplace(nd.solution)
     # scales are positive quantities: sqrt(l0/g)*sqrt(g/l0) = 1
     e = sp.powsimp(sp.powdenest(sp.expand(e), force=True), force=True)
     e = sp.expand(sp.cancel(sp.expand(e)))
@@ -138,5 +138,5 @@ def phase_equations(spec: Spec, ph: PhaseModel, nd: Nondim) -> NondimPhase:
     rate = None
     if ph.clock is not None:
         rate = to_groups(ph.clock_rate * sc["time"], nd, spec, "clock rate")
-    scale_p = [sp.sympify(s) for s in scale]
+    scale_p = [sp.sympify(s, strict=True) for s in scale]
     return NondimPhase(M_hat, h_hat, contacts, rate, scale_p, subs, hat)

@@ -18,7 +18,7 @@ class SympyToCasadi:
         self.cache: dict = {}
 
     def __call__(self, expr):
-        expr = sp.sympify(expr)
+        expr = sp.sympify(expr, strict=True)
         hit = self.cache.get(expr)
         if hit is not None:
             return hit
