@@ -54,7 +54,7 @@ def careful_scipy_dsac(p_vec, rtol=RTOL, atol=ATOL):
         else:
             qdd, lam_n = M.LUsolve(-h), None
         xdot = list(ph.qd) + list(qdd) + [sp.Symbol("omega", real=True)]
-        xdot = [sp.sympify(e).xreplace({sp.Symbol(q.name, real=True): q for q in ph.qd}) for e in xdot]
+        xdot = [sp.sympify(e, strict=True).xreplace({sp.Symbol(q.name, real=True): q for q in ph.qd}) for e in xdot]
         f = sp.lambdify([state, psyms], xdot, modules="math", cse=True)
         g = sp.lambdify([state, psyms], lam_n, modules="math", cse=True) if with_pin else None
         return f, g

@@ -37,7 +37,7 @@ def _symbol_latex(name: str) -> str:
 
 
 def _latex(e):
-    e = sp.sympify(e)
+    e = sp.sympify(e, strict=True)
     names = {s: _symbol_latex(s.name) for s in e.free_symbols if isinstance(s, sp.Symbol)}
     return sp.latex(e, order="lex", symbol_names=names)
 

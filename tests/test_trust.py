@@ -417,3 +417,25 @@ def test_batch_accuracy_sample(fast_dsac, monkeypatch):
     assert out["shipped"]["rows_checked"] == 4 and out["shipped"]["rows_agreeing"] == 4
     assert "fell_back_to_takeoff_wall" in {r["outcome"] for r in out["shipped"]["rows"]}   # outcomes compared too
     assert out["fast"]["max_error_over_tolerance"] > 1 and out["fast"]["rows_agreeing"] < 4
+
+
+# -- no code path that could parse text with eval -----------------------------------------------
+def test_no_eval_sympify_or_parse_expr_on_text_in_the_sources():
+    """Static check of every module of climb: no eval/exec/parse_expr, and sympify only with
+    strict=True (which refuses strings), so file text can only become SymPy via safe_expr."""
+    import ast
+    offenders = []
+    for folder in ("modelgen", "planner", "climb"):
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            tree = ast.parse(path.read_text())
+            for node in ast.walk(tree):
+                if not isinstance(node, ast.Call):
+                    continue
+                f = node.func
+                name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else ""
+                strict = any(k.arg == "strict" and isinstance(k.value, ast.Constant) and k.value.value is True
+                             for k in node.keywords)
+                if name in ("eval", "exec", "parse_expr") or (name == "sympify" and not strict
+                                                               and node.args and not isinstance(node.args[0], ast.Constant)):
+                    offenders.append(f"{path.relative_to(ROOT)}:{node.lineno} {name}")
+    assert offenders == []
