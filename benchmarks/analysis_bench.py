@@ -25,7 +25,7 @@ def main(argv=None):
     ap.add_argument("--full", action="store_true")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    from climb.bench import _scipy_dsac
+    from climb.bench import careful_scipy_dsac
     from climb.planner.continuation import continue_branch, model_problem
     from climb.planner.model import load_model
     from climb.planner.poincare import find_fixed_point
@@ -35,7 +35,7 @@ def main(argv=None):
     p = m.with_params({"I1": 1e-3, "omega": 10.0})
     orbit = find_fixed_point(m, "release", p, guesses=[[0.4708, -2.4174, 3.4994]])
     s = orbit.points[0]
-    scipy_map = _scipy_dsac(p)
+    scipy_map = careful_scipy_dsac(p)
     scipy_map(s)
     t0 = time.perf_counter()
     n = 5
