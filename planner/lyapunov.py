@@ -2,9 +2,10 @@
 the tangent map applied to an orthonormal frame, re-orthonormalised by QR every iterate;
 the exponents are the mean logs of R's diagonal, per iterate of the map).
 
-For a section map the Jacobian of each leap is planner.poincare.monodromy along the
-event-located trajectory (flow sensitivities with the saltation at every impact), so the
-exponents are correct across the resets. Units: per leap (iterate of the section map),
+For a section map the Jacobian of each leap is the exact monodromy (flow sensitivities with
+the saltation at every impact): the compiled engine's where it runs, else
+planner.poincare.monodromy along the event-located CasADi trajectory, so the exponents are
+correct across the resets. Units: per leap (iterate of the section map),
 as in the thesis's Eq 2.8; divide by the mean leap time for per second.
 """
 from __future__ import annotations
@@ -37,21 +38,39 @@ def lyapunov_spectrum(step, x0, iterations, discard=0, frame=None):
     return np.sort(sums / iterations)[::-1], x
 
 
-def section_step(model, section, p, controls=None, sim=None):
-    """step(s) -> (P(s), DP(s)) of a model's section map (one leap), exact Jacobian."""
-    from .hybrid import Simulator
-    from .poincare import monodromy, poincare_map
-    sim = sim or Simulator(model)
+def section_step(model, section, p, controls=None, sim=None, engine="auto"):
+    """step(s) -> (P(s), DP(s)) of a model's section map (one leap), exact Jacobian.
 
-    def step(s):
+    With the compiled engine (planner.engine; engine="auto" and no controls, the default
+    Runge-Kutta simulator), image and Jacobian come from one compiled map: its monodromy is
+    the same product of flow sensitivities and saltation matrices, integrated alongside the
+    state (tests/test_engine.py checks it against central differences and the CasADi AD).
+    Otherwise: planner.poincare.monodromy along the event-located CasADi trajectory.
+    """
+    from .hybrid import Simulator
+    from .poincare import Section, _compiled, monodromy, poincare_map
+    section = section if isinstance(section, Section) else Section(model, section)
+    sim = sim or Simulator(model)
+    eng = _compiled(model, sim, engine) if not controls else None
+
+    def step_casadi(s):
         r = poincare_map(model, section, s, p, controls=controls, sim=sim)
         if not r.ok:
             raise ModelError(f"the orbit is lost while computing Lyapunov exponents: {r.message}")
         return r.s, monodromy(model, section, r.trajectory, s, p)
+
+    if eng is None:
+        return step_casadi
+
+    def step(s):
+        s1, oc, M = eng.map(section.name, s, p, monodromy=True, strict_entry=sim.strict_entry)
+        if oc != "completed" or not (np.all(np.isfinite(s1)) and np.all(np.isfinite(M))):
+            return step_casadi(s)      # the CasADi path names the failure (lost orbit, grazing)
+        return section.wrap(s1), M
     return step
 
 
-def largest_exponent(model, section, s0, p, iterations=200, discard=0, sim=None):
+def largest_exponent(model, section, s0, p, iterations=200, discard=0, sim=None, engine="auto"):
     """The largest Lyapunov exponent (per leap) of the section map from s0."""
-    exps, _x = lyapunov_spectrum(section_step(model, section, p, sim=sim), s0, iterations, discard)
+    exps, _x = lyapunov_spectrum(section_step(model, section, p, sim=sim, engine=engine), s0, iterations, discard)
     return float(exps[0])
