@@ -65,6 +65,25 @@ def test_dsac_largest_exponent_at_a_stable_orbit_is_log_of_multiplier_modulus():
     assert abs(lam - np.log(o.max_abs_multiplier)) < 0.02
 
 
+def test_dsac_lyapunov_spectrum_compiled_monodromy_matches_casadi_monodromy():
+    # the compiled engine's monodromy (sensitivities integrated in C, saltation at every
+    # event) against planner.poincare.monodromy (CasADi AD of the fixed-step flow): the same
+    # exponents along the same 60 leaps from a point off the orbit (the transient included)
+    from climb.planner.batch import compiled_engine
+    from climb.planner.lyapunov import lyapunov_spectrum, section_step
+    from climb.planner.poincare import Section
+    m, p = _dsac(18)
+    if compiled_engine(m) is None:
+        pytest.skip("no compiled engine here (no C compiler)")
+    sec = Section(m, "release")
+    s0 = np.array(DSAC_GUESS) + [0.01, 0.05, 0.0]
+    ec, xc = lyapunov_spectrum(section_step(m, sec, p, engine="auto"), s0, 60)
+    ea, xa = lyapunov_spectrum(section_step(m, sec, p, engine="casadi"), s0, 60)
+    assert np.max(np.abs(sec.diff(xc, xa))) < 1e-7
+    assert np.all(np.isfinite(ec[:2])) and np.max(np.abs(ec[:2] - ea[:2])) < 1e-6
+    assert ec[2] == ea[2] == -np.inf           # the section's images lie on a 2-D surface
+
+
 def test_orbit_diagram_period_one_at_omega_10():
     from climb.planner.poincare import find_fixed_point
     from climb.planner.sweep import orbit_diagram
