@@ -4,8 +4,9 @@ per leap and largest Lyapunov exponent.
 
 All forward iteration goes through planner.batch.batch_map (every value x initial condition
 in one call per recorded leap, the transient in one call), so the compiled engine is used
-when it is available. The per-attractor quantities (climb, Lyapunov exponent) are computed
-once per attractor from one representative point.
+when it is available. The per-attractor quantities (climb, Lyapunov exponent from the exact
+monodromy, planner.lyapunov) are computed once per attractor from one representative point,
+the attractors shared among threads when the compiled engine runs.
 """
 from __future__ import annotations
 
@@ -127,7 +128,6 @@ def orbit_diagram(model, section, p, name, values, ics=20, leaps=300, discard=20
         rec[k] = S
         if progress is not None:
             progress.step()
-    sim = Simulator(model, strict_entry=strict_entry)
     out = []
     for iv, v in enumerate(values):
         lo, hi = _scale(model, section, Pv[iv])
@@ -152,18 +152,47 @@ def orbit_diagram(model, section, p, name, values, ics=20, leaps=300, discard=20
                         break
             else:
                 atts.append(Attractor(k, pts, 1, None, None, [j]))
-        for a in atts:
-            s = a.points[-1]
-            a.climb_per_leap = climb_rate(model, section, s, Pv[iv], a.period or 20, sim)
-            if lyapunov_leaps:
-                try:
-                    exps, _x = lyapunov_spectrum(section_step(model, section, Pv[iv], sim=sim), s, lyapunov_leaps)
-                    a.lyapunov = float(exps[0])
-                except ModelError:
-                    a.lyapunov = None
-        atts.sort(key=lambda a: -a.count)
         out.append(SweepPoint(float(v), atts, lost))
+    _attractor_quantities(model, section, Pv, out, lyapunov_leaps, strict_entry, engine, engine_used)
+    for q in out:
+        q.attractors.sort(key=lambda a: -a.count)
     return out, engine_used
+
+
+def _attractor_quantities(model, section, Pv, points, lyapunov_leaps, strict_entry, engine, engine_used):
+    """Climb per leap and largest Lyapunov exponent of every attractor, from its representative
+    point. With the compiled engine (which releases the GIL, one workspace per thread) the
+    attractors are shared among threads, one Simulator each for any CasADi fallback."""
+    import threading
+    jobs = [(iv, a) for iv, q in enumerate(points) for a in q.attractors]
+    local = threading.local()
+
+    def one(job):
+        iv, a = job
+        sim = getattr(local, "sim", None)
+        if sim is None:
+            sim = local.sim = Simulator(model, strict_entry=strict_entry)
+        s = a.points[-1]
+        a.climb_per_leap = climb_rate(model, section, s, Pv[iv], a.period or 20, sim)
+        if lyapunov_leaps:
+            try:
+                step = section_step(model, section, Pv[iv], sim=sim, engine=engine)
+                exps, _x = lyapunov_spectrum(step, s, lyapunov_leaps)
+                a.lyapunov = float(exps[0])
+            except ModelError:
+                a.lyapunov = None
+
+    threads = 1
+    if engine_used == "compiled" and len(jobs) > 1:
+        import os
+        threads = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if threads <= 1:
+        for job in jobs:
+            one(job)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(min(threads, len(jobs))) as pool:
+        list(pool.map(one, jobs))
 
 
 def sweep_to_dict(model_name, parameter, points, engine=None, state_names=None):
