@@ -440,7 +440,7 @@ def parkourbot_energy(out, fast, log):
                 f"{psi_mu.min():.3f} to {psi_mu.max():.3f}, climb per leap {np.nanmin(psi_climb) * 100:.2f} to "
                 f"{np.nanmax(psi_climb) * 100:.2f} cm; bifurcations: {_fmt_bifs(bifs_psi, 'psi0 [rad]')} "
                 f"(figure gallery/{path2.name}).")
-    here = (f"Drag reading (c_zeta_hat = c_t_hat = 0.4770). Continuation in zeta0_hat over [0.85, 0.99]: max |multiplier| rises from {mu.min():.3f} to "
+    here = (f"Drag reading, the spec's default (c_psi = 0, c_zeta_hat = c_t_hat = 0.4770). Continuation in zeta0_hat over [0.85, 0.99]: max |multiplier| rises from {mu.min():.3f} to "
             f"{mu.max():.3f} with zeta0_hat (less energy, less stable); bifurcations: {_fmt_bifs(bifs, 'zeta0_hat')}"
             + (f"; climbing stops (jumping in place) at zeta0_hat = {zero:.4f}" if zero is not None else "") + "."
             + here_psi)
@@ -483,7 +483,7 @@ def parkourbot_height_control(out, fast, log):
             "figure": path.name,
             "thesis": "A PID on the energy input at each touch-down, from the height error at the section, holds the "
                       "robot at 55 cm (experiment; the gains are not given).",
-            "here": f"Drag reading, PI gains kp = 0.2, ki = 0.05 (per metre of error, on zeta0_hat): {run.outcome}; over "
+            "here": f"Drag reading, the spec's default (c_psi = 0, c_zeta_hat = c_t_hat = 0.4770), PI gains kp = 0.2, ki = 0.05 (per metre of error, on zeta0_hat): {run.outcome}; over "
                     f"the last 20 of 80 leaps the height stays within {err * 1000:.1f} mm of 55 cm and the input settles "
                     f"at zeta0_hat = {run.inputs[-1]:.4f} (the jump-in-place input).",
             "verdict": "reproduced in simulation" if err < 0.01 else "not reproduced", "data": {}}

@@ -38,6 +38,22 @@ def test_reproduce_two_entries(tmp_path):
     assert f"{o.max_abs_multiplier:.4f}" in md
 
 
+def test_parkourbot_default_is_the_gallerys_drag_reading():
+    # the captions call the drag reading (c_psi = 0, c_zeta_hat = c_t_hat = 0.4770) the spec's
+    # default: the default parameters give its multiplier to the 4 printed digits, and the
+    # torque reading one --set away does not (Fig 5.6 (a): 0.9007 printed)
+    from climb.planner.poincare import find_fixed_point
+    m = model("parkourbot")
+    g = [-0.4555, -0.1347]
+    drag = find_fixed_point(m, "touchdown", m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770}),
+                            guesses=[g]).max_abs_multiplier
+    default = find_fixed_point(m, "touchdown", m.with_params({}), guesses=[g]).max_abs_multiplier
+    torque = find_fixed_point(m, "touchdown", m.with_params({"c_t": 0.0, "c_zeta": 1.0, "c_psi": 1.0}),
+                              guesses=[g]).max_abs_multiplier
+    assert f"{default:.4f}" == f"{drag:.4f}" and abs(default - 0.9007) < 0.001
+    assert abs(torque - default) > 0.01
+
+
 def test_reproduce_unknown_entry():
     r = _climb("reproduce", "--only", "nope")
     assert r.returncode != 0 and "unknown gallery entry 'nope'" in r.stderr
