@@ -489,32 +489,109 @@ def parkourbot_height_control(out, fast, log):
             "verdict": "reproduced in simulation" if err < 0.01 else "not reproduced", "data": {}}
 
 
+def _prototype_search(m, p, n, strict, leaps=500, discard=400):
+    """Forward iteration from an n x n x n grid of the release section's search box, every
+    attractor then confirmed by shooting (the smallest period whose orbit the attractor's last
+    point lies on). Returns ({(period, stable): [orbit, count]}, lost outcomes, starts).
+
+    The leg angle theta is taken mod 2 pi when orbits are told apart (a full turn of the leg is
+    the same configuration). Confirmation by shooting matters here: these orbits contract slowly
+    (max |mu| near 0.96), so after the transient the orbit diagram's period test (1e-6) still
+    sees some starts as aperiodic or of a spurious long period."""
+    from .model import ModelError
+    from .poincare import Section, find_fixed_point
+    from .sweep import orbit_diagram
+    sec = Section(m, "release")
+    lo, hi = (np.array(v).ravel() for v in m.functions["section_release_search_box"](p))
+    axes = [lo[i] + (hi[i] - lo[i]) * (np.arange(n) + 0.5) / n for i in range(len(lo))]
+    ics = np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(lo), -1).T
+    pts, _e = orbit_diagram(m, "release", p, "omega", [float(p[m.param_index("omega")])],
+                            ics=ics, leaps=leaps, discard=discard, lyapunov_leaps=0, strict_entry=strict)
+    q = pts[0]
+    scale = np.maximum(hi - lo, 1e-12)
+    found = []            # [orbit, count]
+
+    def key_diff(a, b):
+        d = sec.diff(a, b)
+        d[0] = (d[0] + np.pi) % (2 * np.pi) - np.pi          # theta mod 2 pi
+        return np.max(np.abs(d) / scale)
+
+    for att in q.attractors:
+        x = np.array(att.points[-1], dtype=float)
+        x[0] = (x[0] + np.pi) % (2 * np.pi) - np.pi              # the same configuration
+        orbit = None
+        for k in sorted({1, 2, att.period or 1}):
+            try:
+                o = find_fixed_point(m, "release", p, period=k, guesses=[x], strict_entry=strict)
+            except ModelError:
+                continue
+            if k > 1 and max(key_diff(o.points[0], pt) for pt in o.points[1:]) < 1e-6:
+                continue                                          # a lower period seen k times
+            if min(key_diff(x, pt) for pt in o.points) < 1e-3:
+                orbit = o
+                break
+        if orbit is None:
+            found.append([None, att.count, att])
+            continue
+        for f in found:
+            if f[0] is not None and f[0].period == orbit.period and \
+                    min(key_diff(orbit.points[0], pt) for pt in f[0].points) < 1e-6:
+                f[1] += att.count
+                break
+        else:
+            found.append([orbit, att.count, att])
+    return found, q.lost, len(ics)
+
+
 def dsac_prototype(out, fast, log):
     """Table 3.2 / Fig 3.28-3.31: the period-2 prototype gait (A = 0.27, omega = 16.5, gamma = 0.769)."""
-    from .sweep import orbit_diagram
     m = load_model("dsac")
     t32 = dict(m1=0.09, m2=0.3, l1=0.135, b1=0.13, b2=0.1, I1=2.5e-3, I2=1e-8, d_wall=0.08, g=0.9807,
                omega=16.5, A=0.27)
+    n = 8 if fast else 12
     parts = []
     found2 = False
-    for label, extra in (("Table 3.2", {}), ("with Fig 3.27's A = 0.65, d_wall = 0.06", {"A": 0.65, "d_wall": 0.06})):
+    kinds = set()
+    for label, short, extra in (("Table 3.2", "Table 3.2", {}),
+                                ("with Fig 3.27's A = 0.65, d_wall = 0.06", "Fig 3.27's A and d_wall",
+                                 {"A": 0.65, "d_wall": 0.06})):
         p = m.with_params({**t32, **extra})
         for strict in (True, False):
-            pts, _e = orbit_diagram(m, "release", p, "omega", [16.5], ics=16 if fast else 64, leaps=200,
-                                    discard=150, lyapunov_leaps=0, strict_entry=strict)
-            atts = pts[0].attractors
-            found2 |= any(a.period == 2 for a in atts)
-            desc = "; ".join(f"{'no period' if a.period is None else 'period ' + str(a.period)} x{a.count}, climb "
-                             f"{a.climb_per_leap * 1e3:.1f} mm/leap" for a in atts if a.climb_per_leap is not None) \
-                or "no attractor"
-            parts.append(f"{label}, {'unilateral contact' if strict else 'the thesis contact reading'}: {desc}")
+            found, lost, starts = _prototype_search(m, p, n, strict)
+            descs = []
+            for orbit, count, att in found:
+                if orbit is None:
+                    descs.append(f"{count} end on an attractor that shooting does not confirm "
+                                 f"({'no period' if att.period is None else 'period ' + str(att.period)} "
+                                 f"to 1e-6)")
+                    continue
+                found2 |= orbit.period == 2
+                kinds.add((short, orbit.period, orbit.stable, orbit.climb_per_leap > 0,
+                           round(orbit.climb_per_leap * 1e3, 1)))
+                descs.append(f"{count} end on a{' stable' if orbit.stable else 'n unstable'} period-{orbit.period} "
+                             f"gait that {'climbs' if orbit.climb_per_leap > 0 else 'descends'} "
+                             f"{abs(orbit.climb_per_leap) * 1e3:.1f} mm/leap (max |mu| {orbit.max_abs_multiplier:.3f}, "
+                             f"theta {orbit.points[0][0] % (2 * np.pi):.4f}, theta_dot {orbit.points[0][1]:.4f}, "
+                             f"tau {orbit.points[0][2]:.4f})")
+            lost_s = ", ".join(f"{k} {v}" for k, v in sorted(lost.items(), key=lambda kv: -kv[1]))
+            parts.append(f"{label}, {'unilateral contact' if strict else 'the thesis contact reading'}: "
+                         + ("; ".join(descs) if descs else "no attractor")
+                         + (f"; the others are lost ({lost_s})" if lost else ""))
+    summary = "; ".join(f"{short}: a{' stable' if st else 'n unstable'} period-{k} gait "
+                        f"{'climbing' if up else 'descending'} {abs(c):.1f} mm/leap"
+                        for short, k, st, up, c in sorted(kinds, key=lambda g: (g[0] != "Table 3.2", g[1:]))) \
+        or "none"
+    here = (f"Forward iteration (500 leaps, 400 discarded) from a {n} x {n} x {n} grid of the release section's "
+            f"search box (theta, theta_dot, tau), {n ** 3} starts per case, every attractor confirmed by shooting "
+            f"(theta taken mod 2 pi). " + ". ".join(parts) + ".")
+    verdict = ("reproduced" if found2 else
+               f"not reproduced: no period-2 attractor from {n ** 3} grid starts in either contact reading; "
+               f"the attractors (both readings): {summary}")
     return {"id": "dsac-prototype", "title": "DSAC prototype: the period-2 gait of Table 3.2 (Fig 3.28-3.31)",
             "figure": None,
             "thesis": "A period-2 climbing gait of the prototype with Table 3.2's parameters (omega = 16.5 rad/s, "
                       "A = 0.27 rad, gamma = 0.769), correlated with simulation.",
-            "here": "Forward iteration from a Sobol sample of the release section: " + ". ".join(parts) + ".",
-            "verdict": "reproduced" if found2 else "not reproduced: no period-2 attractor from these initial conditions",
-            "data": {}}
+            "here": here, "verdict": verdict, "data": {}}
 
 
 ENTRIES = ("dsac_omega", "dsac_inertia", "dsac_gamma", "dsac_amplitude", "dsac_sweep", "dsac_spectra", "dsac_limping",
