@@ -54,6 +54,30 @@ def test_parkourbot_default_is_the_gallerys_drag_reading():
     assert abs(torque - default) > 0.01
 
 
+def test_prototype_search_confirms_its_attractor_independently():
+    # Table 3.2's prototype (unilateral contact): the grid search's confirmed orbit is a fixed
+    # point of the CasADi engine's map too, its max |mu| is exp of the largest Lyapunov
+    # exponent (Benettin, 300 leaps), and no start ends on a period-2 gait
+    from climb.planner.batch import batch_map
+    from climb.planner.gallery import _prototype_search
+    from climb.planner.lyapunov import largest_exponent
+    from climb.planner.poincare import Section
+    m = model("dsac")
+    p = m.with_params(dict(m1=0.09, m2=0.3, l1=0.135, b1=0.13, b2=0.1, I1=2.5e-3, I2=1e-8, d_wall=0.08,
+                           g=0.9807, omega=16.5, A=0.27))
+    found, lost, starts = _prototype_search(m, p, 6, True)
+    assert starts == 216 and sum(c for _o, c, _a in found) + sum(lost.values()) == 216
+    orbits = [o for o, _c, _a in found if o is not None]
+    assert orbits and all(o.period == 1 for o in orbits)
+    o = orbits[0]
+    sec = Section(m, "release")
+    r = batch_map(m, sec, np.array([o.points[0]]), p, engine="casadi")
+    assert r.ok[0] and np.max(np.abs(sec.diff(r.images[0], o.points[0]))) < 1e-6
+    lam = largest_exponent(m, sec, o.points[0], p, iterations=300)
+    assert abs(lam - np.log(o.max_abs_multiplier)) < 0.01
+    assert o.climb_per_leap < 0                      # the gait descends
+
+
 def test_reproduce_unknown_entry():
     r = _climb("reproduce", "--only", "nope")
     assert r.returncode != 0 and "unknown gallery entry 'nope'" in r.stderr
