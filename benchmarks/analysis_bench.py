@@ -72,7 +72,7 @@ def main(argv=None):
         "scipy_map_ms": t_map * 1e3,
         "continuation_s": t_cont, "continuation_in_scipy_maps": t_cont / t_map,
         "continuation_points": sum(len(b.points) for b in branches), "doubling_at": pd,
-        "sweep_size": [V, N, L], "sweep_engine": engine, "sweep_s": t_sweep,
+        "sweep_size": [V, N, L], "sweep_engine": engine, "sweep_s": t_sweep, "sweep_in_scipy_maps": t_sweep / t_map,
         "sweep_per_map_ms": per_map * 1e3, "sweep_per_map_in_scipy_maps": per_map / t_map,
         "sweep_full_size_estimate_s": full_est,
         "lyapunov_100_leaps_s": {"compiled": t_ly["auto"], "casadi": t_ly["casadi"]},
@@ -86,7 +86,7 @@ def main(argv=None):
     print(f"scipy baseline: one DSAC map {t_map * 1e3:.1f} ms")
     print(f"continuation omega in [8, 30] with branch switching: {t_cont:.1f} s = {t_cont / t_map:.0f} scipy maps "
           f"({res['continuation_points']} points, doubling at {', '.join(f'{v:.6f}' for v in pd)}); target 10 s")
-    print(f"orbit diagram {V} x {N} x {L} with exponents ({engine}): {t_sweep:.1f} s, {per_map * 1e6:.1f} us per map = "
+    print(f"orbit diagram {V} x {N} x {L} with exponents ({engine}): {t_sweep:.1f} s = {t_sweep / t_map:.0f} scipy maps, {per_map * 1e6:.1f} us per map = "
           f"{per_map / t_map:.3f} scipy maps; full size 200 x 20 x 300 "
           f"{'measured' if args.full else 'estimated'} {full_est:.0f} s; target 30 s (compiled engine)")
     print(f"Lyapunov spectrum over 100 leaps: {t_ly['auto']:.2f} s with the compiled monodromy, "
