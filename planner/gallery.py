@@ -200,11 +200,16 @@ def dsac_sweep(out, fast, log):
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10})
     sec = Section(m, "release")
-    values = np.arange(20.0, 28.01, 1.0 if fast else 0.25)
-    ics = np.vstack([[0.434, -4.41, 3.5008], LIMP_GUESS, initial_conditions(m, sec, p, 2 if fast else 12)])
-    leaps, discard = (200, 150) if fast else (400, 300)
+    # with the compiled engine the full-size sweep takes seconds: --fast trims it only without one
+    from .batch import compiled_engine
+    small = fast and compiled_engine(m) is None
+    values = np.arange(20.0, 28.01, 1.0 if small else 0.25)
+    ics = np.vstack([[0.434, -4.41, 3.5008], LIMP_GUESS, initial_conditions(m, sec, p, 2 if small else 12)])
+    # near the doubling (omega -> 26) the period-1 gait contracts slowly (exponent -0.03 per
+    # leap): a long transient, or the period test (1e-6) reads its alternating approach as period 2
+    leaps, discard = (200, 150) if small else (1000, 800)
     pts, engine = orbit_diagram(m, sec, p, "omega", values, ics=ics, leaps=leaps, discard=discard,
-                                lyapunov_leaps=40 if fast else 150)
+                                lyapunov_leaps=40 if small else 150)
     d = sweep_to_dict(m.name, "omega", pts, engine=engine, state_names=sec.state_names)
     fig = plot_sweep(d, out / "dsac_orbit_diagram_omega.png",
                      title="DSAC, I1 = 1e-3: orbit diagram in omega (forward iteration)")
