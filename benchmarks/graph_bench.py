@@ -7,8 +7,8 @@ Graphs (both with the true-map check of every group and --check simulation):
   ParkourBot Sec 6.4: psi0 = 0.2, 0.35, 0.5, 0.65 rad x d = 0.35, 0.5167, 0.6833, 0.85 m (16 nodes)
   DSAC Sec 6.3: A = 0.5 ... 1.8 rad (6) x d_wall = 0.03 ... 0.07 m (5), I1 = 1e-3, omega = 8 (30 nodes)
 
-The baseline is one DSAC release-to-release map by the hand-written scipy code of climb.bench
-(sympy-lambdified dynamics, solve_ivp DOP853 at rtol 1e-11 with directed events), measured in
+The baseline is one DSAC release-to-release map by the careful scipy code of climb.bench
+(`careful_scipy_dsac`: sympy-lambdified dynamics, solve_ivp DOP853 at rtol 1e-11 with directed events), measured in
 the same run; each graph's time is printed in seconds and as a multiple of that map. Targets
 (with the compiled engine, on 2 cores): ParkourBot <= 5 s, DSAC <= 10 s. Which engine ran is printed:
 without the compiled engine the CasADi Simulator path takes minutes.
@@ -19,17 +19,17 @@ import argparse
 import json
 import time
 
-
+import numpy as np
 
 
 def scipy_map_seconds(repeats=5):
-    from climb.bench import _scipy_dsac
+    from climb.bench import CASE, careful_scipy_dsac
     from climb.planner.model import load_model
     from climb.planner.poincare import find_fixed_point
     m = load_model("dsac")
-    p = m.with_params({"I1": 1e-3, "omega": 10.0})
-    s = find_fixed_point(m, "release", p).points[0]
-    f = _scipy_dsac(p)
+    p = m.with_params(CASE)
+    s = np.array(find_fixed_point(m, "release", p).points[0])
+    f = careful_scipy_dsac(p)
     f(s)
     t0 = time.perf_counter()
     for _ in range(repeats):

@@ -24,11 +24,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import casadi as ca
 import networkx as nx
 import numpy as np
-from scipy import ndimage, optimize
+from scipy import ndimage
+from scipy.optimize import elementwise
 
-from .batch import batch_map
+from .batch import BatchResult, batch_map
 from .model import Model, ModelError
 from .poincare import NoOrbit, Section, find_fixed_point
 
@@ -98,6 +100,9 @@ def parse_grid(text: str, ndim: int):
     return shape
 
 
+_GUARD_MAPS: dict = {}     # (model functions, section[, rows]) -> the guard of section points [mapped]
+
+
 # -- charts -------------------------------------------------------------------------------------
 class Chart:
     """The coordinates a grid lives in: a section of dimension 1-2 itself, or two coordinates
@@ -151,38 +156,64 @@ class Chart:
         S = np.atleast_2d(np.asarray(S, float))
         return S[:, self.keep_index]
 
+    def guard_at(self, S, p):
+        """Guard values at section points (rows of S), one parameter vector p: one CasADi call
+        of guard(to_state(s, p), p), mapped over the rows with p passed once."""
+        S = np.atleast_2d(np.asarray(S, float))
+        if len(S) == 0:
+            return np.zeros(0)
+        p = np.asarray(p, float)
+        key = (id(self.model.functions), self.section.name)
+        f = _GUARD_MAPS.get(key)
+        if f is None:
+            s = ca.SX.sym("s", len(self.section.state_names))
+            ps = ca.SX.sym("p", len(self.model.param_names))
+            f = _GUARD_MAPS[key] = ca.Function("section_guard", [s, ps], [self.guard(self.section.to_state(s, ps), ps)])
+        if len(S) < 4096:
+            return np.array(f(S.T, np.repeat(p[:, None], len(S), axis=1))).ravel()
+        # many rows (the bracketing samples of a whole grid): a map that takes p once, built once per size
+        fm = _GUARD_MAPS.get(key + (len(S),))
+        if fm is None:
+            fm = _GUARD_MAPS[key + (len(S),)] = f.map(f"section_guard_{len(S)}", "serial", len(S), [1], [])
+        return np.array(fm(S.T, p)).ravel()
+
     def lift(self, C, p, samples=96):
-        """Section points of chart points (rows); NaN rows where the guard has no root."""
+        """Section points of chart points (rows); NaN rows where the guard has no root.
+
+        The solved coordinate: the guard sampled at `samples` + 1 values over one period around
+        the reference, the sign change that crosses the way the guard fires nearest the
+        reference, refined to 1e-13 by a bracketing root finder (Chandrupatla's method,
+        scipy.optimize.elementwise.find_root), all rows at once."""
         C = np.atleast_2d(np.asarray(C, float))
         ns = len(self.section.state_names)
         S = np.full((len(C), ns), np.nan)
         S[:, self.keep_index] = C
         if self.solve is None:
             return S
+        p = np.asarray(p, float)
         period = self.section.period
         taus = self.ref - period / 2 + period * np.arange(samples + 1) / samples
         pts = np.repeat(S, len(taus), axis=0)
         pts[:, self.solve_index] = np.tile(taus, len(C))
-        # guard values of every (point, tau) pair in one CasADi call
-        nx_ = len(self.model.phase_state(self.section.phase))
-        X = np.array(self.section.to_state.map(len(pts))(pts.T, np.repeat(np.asarray(p)[:, None], len(pts), 1)))
-        G = np.array(self.guard.map(len(pts))(X.reshape(nx_, -1), np.repeat(np.asarray(p)[:, None], len(pts), 1))).ravel()
-        G = G.reshape(len(C), len(taus))
+        G = self.guard_at(pts, p).reshape(len(C), len(taus))
+        # the bracket of each row: a sign change the way the guard fires, nearest the reference
+        cross = (np.sign(G[:, 1:]) * np.sign(G[:, :-1]) < 0) & (self.direction * (G[:, 1:] - G[:, :-1]) > 0)
+        dist = np.abs(0.5 * (taus[1:] + taus[:-1]) - self.ref)
+        score = np.where(cross, dist[None, :], np.inf)
+        k = np.argmin(score, axis=1)
+        rows = np.nonzero(np.isfinite(score[np.arange(len(C)), k]))[0]
+        if len(rows):
+            k = k[rows]
+            base = S[rows]
 
-        def g_at(c_row, tau):
-            s = c_row.copy()
-            s[self.solve_index] = tau
-            return float(self.guard(np.array(self.section.to_state(s, p)).ravel(), p))
+            def g(t, i):
+                pts_i = base[i.astype(int)].copy()
+                pts_i[..., self.solve_index] = t
+                return self.guard_at(pts_i.reshape(-1, ns), p).reshape(np.shape(t))
 
-        for i in range(len(C)):
-            gi = G[i]
-            sgn = np.sign(gi[1:]) * np.sign(gi[:-1])
-            cands = [k for k in np.nonzero(sgn < 0)[0] if self.direction * (gi[k + 1] - gi[k]) > 0]
-            if not cands:
-                continue
-            k = min(cands, key=lambda k: abs(0.5 * (taus[k] + taus[k + 1]) - self.ref))
-            tau = optimize.brentq(lambda t: g_at(S[i], t), taus[k], taus[k + 1], xtol=1e-13)
-            S[i, self.solve_index] = tau
+            res = elementwise.find_root(g, (taus[k], taus[k + 1]), args=(np.arange(len(rows), dtype=float),),
+                                        tolerances={"xatol": 1e-13, "xrtol": 4 * np.finfo(float).eps})
+            S[rows, self.solve_index] = np.where(res.success, res.x, np.nan)
         return _wrap_rows(self.section, S)
 
     def default_region(self, p):
@@ -214,32 +245,64 @@ class CellMap:
     n_maps: int                  # section maps computed
 
 
+def balanced_batch_map(model, section, S, P, leaps=1, strict_entry=True, progress=None):
+    """batch_map with the rows in a fixed shuffled order (and back): the engine splits a batch into
+    contiguous blocks, one a thread, and neighbouring cells cost alike (a block of cells that fail at
+    once next to one of long maps), so shuffling keeps every thread busy to the end."""
+    S = np.atleast_2d(np.asarray(S, float))
+    n = len(S)
+    P = np.broadcast_to(np.atleast_2d(np.asarray(P, float)), (n, len(model.param_names)))
+    order = np.random.default_rng(0).permutation(n)
+    res = batch_map(model, section, S[order], P[order], leaps=leaps, strict_entry=strict_entry, progress=progress)
+    images = np.empty_like(res.images)
+    images[order] = res.images
+    outcomes = [None] * n
+    for i, o in zip(order, res.outcomes):
+        outcomes[i] = o
+    return BatchResult(images, outcomes, res.engine)
+
+
 def cell_map(chart: Chart, p, grid: Grid, maps: int = 10, strict_entry=True, progress=None) -> CellMap:
     """Pointers of every cell after `maps` section maps, and the groups of the pointer graph."""
-    model = chart.model
-    centres = grid.centres()
-    S = chart.lift(centres, p)
-    n = grid.size
-    ok = np.all(np.isfinite(S), axis=1)
-    pointer = np.full(n, n, dtype=int)
-    outcomes = {}
-    if not np.all(ok):
-        outcomes["not_on_section"] = int(np.sum(~ok))
-    engine = "none"
-    if np.any(ok):
-        res = batch_map(model, chart.section, S[ok], p, leaps=maps, strict_entry=strict_entry, progress=progress)
-        engine = res.engine
-        img = grid.index(chart.project(res.images))
-        idx = np.nonzero(ok)[0]
-        for i, o, c in zip(idx, res.outcomes, img):
-            if o != "completed":
-                outcomes[o] = outcomes.get(o, 0) + 1
-            elif c < 0:
-                outcomes["left_the_grid"] = outcomes.get("left_the_grid", 0) + 1
-            else:
-                pointer[i] = c
-    groups, group_of, steps = unravel(pointer)
-    return CellMap(grid, maps, pointer, outcomes, groups, group_of, steps, engine, int(np.sum(ok)) * maps)
+    return cell_maps([(chart, p, grid)], maps, strict_entry, progress)[0]
+
+
+def cell_maps(items, maps: int = 10, strict_entry=True, progress=None) -> list:
+    """cell_map of several (chart, p, grid) of one model and section: every cell of every item in
+    one batch_map call (each row with its item's parameters)."""
+    if not items:
+        return []
+    model, section = items[0][0].model, items[0][0].section
+    lifted = [chart.lift(grid.centres(), p) for chart, p, grid in items]
+    oks = [np.all(np.isfinite(S), axis=1) for S in lifted]
+    rows = [S[ok] for S, ok in zip(lifted, oks)]
+    P = [np.repeat(np.asarray(p, float)[None, :], len(r), 0) for (_c, p, _g), r in zip(items, rows)]
+    res = None
+    if sum(len(r) for r in rows):
+        res = balanced_batch_map(model, section, np.concatenate(rows), np.concatenate(P), leaps=maps,
+                                 strict_entry=strict_entry, progress=progress)
+    out, k = [], 0
+    for (chart, p, grid), ok, r in zip(items, oks, rows):
+        n = grid.size
+        pointer = np.full(n, n, dtype=int)
+        outcomes = {}
+        if not np.all(ok):
+            outcomes["not_on_section"] = int(np.sum(~ok))
+        engine = "none"
+        if len(r):
+            engine = res.engine
+            img = grid.index(chart.project(res.images[k:k + len(r)]))
+            for i, o, c in zip(np.nonzero(ok)[0], res.outcomes[k:k + len(r)], img):
+                if o != "completed":
+                    outcomes[o] = outcomes.get(o, 0) + 1
+                elif c < 0:
+                    outcomes["left_the_grid"] = outcomes.get("left_the_grid", 0) + 1
+                else:
+                    pointer[i] = c
+            k += len(r)
+        groups, group_of, steps = unravel(pointer)
+        out.append(CellMap(grid, maps, pointer, outcomes, groups, group_of, steps, engine, int(np.sum(ok)) * maps))
+    return out
 
 
 def unravel(pointer):
@@ -291,19 +354,34 @@ def detect_period(chart, orbit_pts, tol, max_period=8):
     return None
 
 
-def check_groups(chart: Chart, p, cm: CellMap, iterations=60, strict_entry=True, max_period=8):
-    """True attractors behind the cell map's groups; (attractors, spurious group indices, notes)."""
+def group_paths(items, iterations=60, strict_entry=True):
+    """True-map iterates from the first cell of every group of each (chart, p, cm): one batch_map
+    call per iteration for all of them; a list of (groups, iterations+1, ns) arrays."""
+    starts = [chart.lift(cm.grid.centres()[[int(g[0]) for g in cm.groups]], p) for chart, p, cm in items]
+    sizes = [len(x) for x in starts]
+    if not sum(sizes):
+        return [np.zeros((0, iterations + 1, 0)) for _ in items]
+    chart0 = items[0][0]
+    S = np.concatenate(starts)
+    P = np.concatenate([np.repeat(np.asarray(p, float)[None, :], n, 0) for (_c, p, _m), n in zip(items, sizes)])
+    path = [S]
+    for _ in range(iterations):
+        S = batch_map(chart0.model, chart0.section, S, P, leaps=1, strict_entry=strict_entry).images
+        path.append(S)
+    path = np.stack(path, axis=1)
+    cuts = np.cumsum([0] + sizes)
+    return [path[cuts[i]:cuts[i + 1]] for i in range(len(items))]
+
+
+def check_groups(chart: Chart, p, cm: CellMap, iterations=60, strict_entry=True, max_period=8, path=None):
+    """True attractors behind the cell map's groups; (attractors, spurious group indices, notes).
+    path: the iterates of group_paths, when they were computed with other nodes' in one batch."""
     model = chart.model
     grid = cm.grid
     if not cm.groups:
         return [], [], {}
-    starts = chart.lift(grid.centres()[[int(g[0]) for g in cm.groups]], p)
-    path = [starts]
-    S = starts
-    for _ in range(iterations):
-        S = batch_map(model, chart.section, S, p, leaps=1, strict_entry=strict_entry).images
-        path.append(S)
-    path = np.stack(path, axis=1)          # (groups, iterations+1, ns)
+    if path is None:
+        path = group_paths([(chart, p, cm)], iterations, strict_entry)[0]
     tol = 1e-6 * np.maximum(np.abs(grid.hi - grid.lo), 1e-12)
     attractors, spurious, notes = [], [], {}
     for k in range(len(cm.groups)):
@@ -396,15 +474,39 @@ class Basins:
 
 def basins(chart: Chart, p, grid: Grid, maps=10, strict_entry=True, progress=None, iterations=60):
     """Cell mapping, the true-map check of every group, merged basins (see the module doc)."""
-    cm = cell_map(chart, p, grid, maps, strict_entry, progress)
-    atts, spurious, notes = check_groups(chart, p, cm, iterations=iterations, strict_entry=strict_entry)
-    if not cm.groups and cm.sink_outcomes.get("left_the_grid"):
-        # everything leaves the grid: is there an attractor outside the region? (probe from the centre)
-        centre = int(grid.index(0.5 * (grid.lo + grid.hi)[None, :])[0])
-        probe = CellMap(grid, maps, cm.pointer, {}, [np.array([centre])], cm.group_of, cm.steps, cm.engine, 0)
-        _a, _s, probe_notes = check_groups(chart, p, probe, iterations=iterations, strict_entry=strict_entry)
-        if any("outside_region" in v for v in probe_notes.values()):
-            notes["probe"] = "outside_region: the true attractor lies outside the region"
+    return basins_many([(chart, p, grid)], maps, strict_entry, progress, iterations)[0]
+
+
+def basins_many(items, maps=10, strict_entry=True, progress=None, iterations=60):
+    """basins of several (chart, p, grid) of one model and section, the same results as one at a
+    time: the cells of all of them in one batch_map call, the true-map iterates of all their
+    groups in one call per iteration (so the compiled engine's threads stay busy)."""
+    cms = cell_maps(items, maps, strict_entry, progress)
+    checks = []
+    for (chart, p, grid), cm in zip(items, cms):
+        if not cm.groups and cm.sink_outcomes.get("left_the_grid"):
+            # everything leaves the grid: is there an attractor outside the region? (probe from the centre)
+            centre = int(grid.index(0.5 * (grid.lo + grid.hi)[None, :])[0])
+            checks.append(CellMap(grid, maps, cm.pointer, {}, [np.array([centre])], cm.group_of, cm.steps,
+                                  cm.engine, 0))
+        else:
+            checks.append(cm)
+    paths = group_paths([(chart, p, c) for (chart, p, _g), c in zip(items, checks)], iterations, strict_entry)
+    out = []
+    for (chart, p, grid), cm, chk, path in zip(items, cms, checks, paths):
+        atts, spurious, notes = check_groups(chart, p, chk, iterations=iterations, strict_entry=strict_entry,
+                                             path=path)
+        if chk is not cm:
+            probe_notes = notes
+            atts, spurious, notes = [], [], {}
+            if any("outside_region" in v for v in probe_notes.values()):
+                notes["probe"] = "outside_region: the true attractor lies outside the region"
+        out.append(_label_basins(chart, cm, atts, spurious, notes))
+    return out
+
+
+def _label_basins(chart, cm, atts, spurious, notes):
+    grid = cm.grid
     label = np.full(grid.size, -1, dtype=int)
     for a_idx, a in enumerate(atts):
         for k in a.groups:

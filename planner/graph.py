@@ -24,11 +24,11 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from .batch import batch_map
-from .cellmap import Attractor, Chart, Grid, basins, erode, margin_at
+from .batch import batch_map, compiled_engine
+from .cellmap import Attractor, Chart, Grid, basins_many, erode, margin_at
 from .model import Model, ModelError, load_model, parse_value
 from .progress import Progress
-from .tasks import run_tasks
+from .tasks import run_batched, run_tasks
 
 
 def fmt(v: float) -> str:
@@ -41,15 +41,35 @@ def node_id(cname, cval, tname, tval):
 
 # -- the per-node task (runs in workers: plain data in, plain data out) -------------------------
 def node_task(task: dict) -> dict:
+    return node_tasks([task])[0]
+
+
+def node_tasks(tasks: list) -> list:
+    """node_task of several tasks of one model and section at once (planner.cellmap.basins_many:
+    the same results, the engine's threads busy); each result's seconds is its share of the batch."""
+    if not tasks:
+        return []
     t0 = time.perf_counter()
-    m = load_model(task["model"], root=task.get("root"))
-    p = np.asarray(task["params"], float)
-    chart = Chart(m, task["section"], keep=task.get("keep"), ref=task.get("ref"))
-    g = task["grid"]
-    grid = Grid(g["lo"], g["hi"], g["shape"])
-    b = basins(chart, p, grid, maps=task["maps"], strict_entry=task["strict_entry"],
-               iterations=task.get("iterations", 60))
-    return {
+    models, items = {}, []
+    for task in tasks:
+        key = (task["model"], task.get("root"))
+        m = models.get(key)
+        if m is None:
+            m = models[key] = load_model(task["model"], root=task.get("root"))
+        chart = Chart(m, task["section"], keep=task.get("keep"), ref=task.get("ref"))
+        g = task["grid"]
+        items.append((chart, np.asarray(task["params"], float), Grid(g["lo"], g["hi"], g["shape"])))
+    first = tasks[0]
+    same = all((t["model"], t.get("root"), t["section"], t.get("keep"), t.get("ref"), t["maps"], t["strict_entry"],
+                t.get("iterations", 60)) == (first["model"], first.get("root"), first["section"], first.get("keep"),
+                                              first.get("ref"), first["maps"], first["strict_entry"],
+                                              first.get("iterations", 60)) for t in tasks)
+    if not same:
+        return [r for t in tasks for r in node_tasks([t])]
+    bs = basins_many(items, maps=first["maps"], strict_entry=first["strict_entry"],
+                     iterations=first.get("iterations", 60))
+    share = (time.perf_counter() - t0) / len(tasks)
+    return [{
         "label": b.label.tolist(),
         "steps": b.cellmap.steps.tolist(),
         "attractors": [attractor_to_dict(a) for a in b.attractors],
@@ -59,8 +79,8 @@ def node_task(task: dict) -> dict:
         "sink_outcomes": b.cellmap.sink_outcomes,
         "engine": b.cellmap.engine,
         "maps": b.cellmap.n_maps,
-        "seconds": time.perf_counter() - t0,
-    }
+        "seconds": share,
+    } for b in bs]
 
 
 def attractor_to_dict(a: Attractor):
@@ -237,9 +257,15 @@ def build_graph(model: Model, section: str, controller, terrain, settings=None, 
               "section": section, "keep": chart.keep if chart.solve else None, "ref": chart.ref,
               "grid": grid.to_dict(), "maps": int(maps), "strict_entry": bool(strict_entry),
               "iterations": int(iterations)} for p in plist]
+    # on this machine with the compiled engine: all nodes in one process, a few large batches that
+    # the engine's threads share; else one task per node (local processes or Dask)
+    batched = scheduler is None and (workers is None or int(workers) <= 1) and compiled_engine(model) is not None
     with Progress(len(tasks), f"basins of {len(tasks)} nodes", ) as bar:
-        results = run_tasks(node_task, tasks, scheduler=scheduler, workers=workers, cache=cache,
-                            progress=bar if progress else None)
+        if batched:
+            results = run_batched(node_tasks, tasks, cache=cache, progress=bar if progress else None)
+        else:
+            results = run_tasks(node_task, tasks, scheduler=scheduler, workers=workers, cache=cache,
+                                progress=bar if progress else None)
     nodes = [Node(node_id(cname, c, tname, t), c, t, p, r, int(erosion), grid, maps=int(maps))
              for (c, t), p, r in zip(pairs, plist, results)]
     G = nx.DiGraph()
@@ -248,8 +274,8 @@ def build_graph(model: Model, section: str, controller, terrain, settings=None, 
     tg = TransitionGraph(model, chart, grid, cname, tname, cvals, tvals, nodes, G, settings, int(maps), int(erosion),
                          bool(strict_entry), passive_reading=passive)
     cells = cell_edges(tg, passive)
-    sim = simulated_edges(tg, leaps=sim_leaps, scheduler=scheduler, workers=workers, cache=cache, root=root) \
-        if check == "simulation" else None
+    sim = simulated_edges(tg, leaps=sim_leaps, scheduler=scheduler, workers=workers, cache=cache, root=root,
+                          batched=batched) if check == "simulation" else None
     _assemble(tg, cells, sim)
     outside = [n.id for n in nodes if any("outside_region" in v for v in n.result["notes"].values())]
     outside = [n.id for n in nodes if n.id in outside and not n.attractor]
@@ -340,10 +366,29 @@ def switch_task(task: dict) -> dict:
     return {"ok": ok.tolist(), "path": np.stack(path, axis=1).tolist()}
 
 
-def simulated_edges(tg, leaps=40, scheduler=None, workers=None, cache=None, root=None):
+def switch_tasks(tasks: list) -> list:
+    """switch_task of several tasks of one model and section: all their starts in one task."""
+    if not tasks:
+        return []
+    keys = {(t["model"], t.get("root"), t["section"], json.dumps(t.get("keep")), t.get("ref"), t["strict_entry"],
+             t["leaps"]) for t in tasks}
+    if len(keys) > 1:
+        return [switch_task(t) for t in tasks]
+    one = dict(tasks[0], starts=[s for t in tasks for s in t["starts"]], params=[q for t in tasks for q in t["params"]])
+    r = switch_task(one)
+    out, k = [], 0
+    for t in tasks:
+        n = len(t["starts"])
+        out.append({"ok": r["ok"][k:k + n], "path": r["path"][k:k + n]})
+        k += n
+    return out
+
+
+def simulated_edges(tg, leaps=40, scheduler=None, workers=None, cache=None, root=None, batched=False):
     """{(from, to): attributes} of the candidate switches whose true-map run from the switched
     state converges to the target's attractor (within half a cell, and stays). One task per
-    source node (local processes or Dask, cached like the basins)."""
+    source node (local processes or Dask, cached like the basins), or with batched=True every
+    switch in one task, run here (one batch_map call per leap)."""
     cands = _candidates(tg)
     if not cands:
         return {}
@@ -356,7 +401,10 @@ def simulated_edges(tg, leaps=40, scheduler=None, workers=None, cache=None, root
               "leaps": int(leaps), "starts": [list(map(float, s.attractor["points"][0])) for s, _d, _k in grp],
               "params": [[float(v) for v in d.params] for _s, d, _k in grp]} for grp in groups]
     with Progress(len(tasks), f"simulating {len(cands)} switches") as bar:
-        results = run_tasks(switch_task, tasks, scheduler=scheduler, workers=workers, cache=cache, progress=bar)
+        if batched:
+            results = run_batched(switch_tasks, tasks, cache=cache, progress=bar)
+        else:
+            results = run_tasks(switch_task, tasks, scheduler=scheduler, workers=workers, cache=cache, progress=bar)
     tg.stats["sim_maps"] = len(cands) * leaps
     edges = {}
     half = 0.5 * tg.grid.cell

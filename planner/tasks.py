@@ -131,3 +131,29 @@ def _run_dask(fn, tasks, todo, scheduler, done):
     finally:
         if own:
             client.close()
+
+
+def run_batched(fn_many, tasks, cache=None, progress=None):
+    """Results of fn_many(list of tasks) -> list of results, in order, in this process: the tasks
+    found in the cache are loaded, the rest computed in one call and written to the cache (the
+    same files as run_tasks writes, so either resumes the other)."""
+    if cache is not None and not isinstance(cache, Cache):
+        cache = Cache(cache)
+    results = [None] * len(tasks)
+    todo = []
+    for i, t in enumerate(tasks):
+        r = cache.get(t) if cache is not None else None
+        if r is not None:
+            results[i] = r
+            if progress is not None:
+                progress.step()
+        else:
+            todo.append(i)
+    if todo:
+        for i, r in zip(todo, fn_many([tasks[i] for i in todo])):
+            results[i] = r
+            if cache is not None:
+                cache.put(tasks[i], r)
+            if progress is not None:
+                progress.step()
+    return results
