@@ -22,6 +22,7 @@ root that crosses the way the guard fires, nearest a reference value (`ref`). Th
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -273,36 +274,55 @@ def cell_maps(items, maps: int = 10, strict_entry=True, progress=None) -> list:
     if not items:
         return []
     model, section = items[0][0].model, items[0][0].section
-    lifted = [chart.lift(grid.centres(), p) for chart, p, grid in items]
-    oks = [np.all(np.isfinite(S), axis=1) for S in lifted]
-    rows = [S[ok] for S, ok in zip(lifted, oks)]
-    P = [np.repeat(np.asarray(p, float)[None, :], len(r), 0) for (_c, p, _g), r in zip(items, rows)]
-    res = None
-    if sum(len(r) for r in rows):
-        res = balanced_batch_map(model, section, np.concatenate(rows), np.concatenate(P), leaps=maps,
-                                 strict_entry=strict_entry, progress=progress)
-    out, k = [], 0
-    for (chart, p, grid), ok, r in zip(items, oks, rows):
-        n = grid.size
-        pointer = np.full(n, n, dtype=int)
-        outcomes = {}
-        if not np.all(ok):
-            outcomes["not_on_section"] = int(np.sum(~ok))
-        engine = "none"
-        if len(r):
-            engine = res.engine
-            img = grid.index(chart.project(res.images[k:k + len(r)]))
-            for i, o, c in zip(np.nonzero(ok)[0], res.outcomes[k:k + len(r)], img):
-                if o != "completed":
-                    outcomes[o] = outcomes.get(o, 0) + 1
-                elif c < 0:
-                    outcomes["left_the_grid"] = outcomes.get("left_the_grid", 0) + 1
-                else:
-                    pointer[i] = c
-            k += len(r)
-        groups, group_of, steps = unravel(pointer)
-        out.append(CellMap(grid, maps, pointer, outcomes, groups, group_of, steps, engine, int(np.sum(ok)) * maps))
+    # pipelined: the engine maps one chunk of nodes (its threads, outside the GIL) while this
+    # thread lifts the next chunk's cells (CasADi); every row is mapped on its own, so the
+    # chunking changes no result
+    chunks = np.array_split(np.arange(len(items)), min(len(items), PIPELINE_CHUNKS))
+    oks, rows, futures = [None] * len(items), [None] * len(items), []
+    with ThreadPoolExecutor(1) as pool:
+        for chunk in chunks:
+            for i in chunk:
+                chart, p, grid = items[i]
+                S = chart.lift(grid.centres(), p)
+                oks[i] = np.all(np.isfinite(S), axis=1)
+                rows[i] = S[oks[i]]
+            S = np.concatenate([rows[i] for i in chunk])
+            P = np.concatenate([np.repeat(np.asarray(items[i][1], float)[None, :], len(rows[i]), 0) for i in chunk])
+            futures.append(pool.submit(balanced_batch_map, model, section, S, P, maps, strict_entry, progress)
+                           if len(S) else None)
+        results = [None if f is None else f.result() for f in futures]
+    out = []
+    for chunk, res in zip(chunks, results):
+        k = 0
+        for i in chunk:
+            out.append(_cell_map_of(items[i], oks[i], rows[i], res, k, maps))
+            k += len(rows[i])
     return out
+
+
+PIPELINE_CHUNKS = 4
+
+
+def _cell_map_of(item, ok, r, res, k, maps):
+    chart, p, grid = item
+    n = grid.size
+    pointer = np.full(n, n, dtype=int)
+    outcomes = {}
+    if not np.all(ok):
+        outcomes["not_on_section"] = int(np.sum(~ok))
+    engine = "none"
+    if len(r):
+        engine = res.engine
+        img = grid.index(chart.project(res.images[k:k + len(r)]))
+        for i, o, c in zip(np.nonzero(ok)[0], res.outcomes[k:k + len(r)], img):
+            if o != "completed":
+                outcomes[o] = outcomes.get(o, 0) + 1
+            elif c < 0:
+                outcomes["left_the_grid"] = outcomes.get("left_the_grid", 0) + 1
+            else:
+                pointer[i] = c
+    groups, group_of, steps = unravel(pointer)
+    return CellMap(grid, maps, pointer, outcomes, groups, group_of, steps, engine, int(np.sum(ok)) * maps)
 
 
 def unravel(pointer):
