@@ -92,14 +92,23 @@ def test_groups_sharing_one_true_attractor_are_merged(parkourbot):
     lo, hi = chart.default_region(p)
     grid = Grid(lo, hi, (6, 6))
     n = grid.size
-    # two artificial groups in different cells: both iterate to the same gait
-    groups = [np.array([7]), np.array([28])]
+    ref = find_fixed_point(parkourbot, "touchdown", p)
+    # two artificial groups in different cells whose centres both iterate (the true map, 60 times)
+    # to the gait: the gait's own cell and the farthest such cell
+    S = grid.centres()
+    for _ in range(60):
+        S = batch_map(parkourbot, "touchdown", S, p).images
+    home = int(grid.index(chart.project(ref.points[:1]))[0])
+    conv = np.nonzero(np.all(np.abs(S - ref.points[0]) < 1e-6, axis=1))[0]
+    ij = np.array(np.unravel_index(np.arange(n), grid.shape)).T
+    other = int(conv[np.argmax(np.abs(ij[conv] - ij[home]).max(axis=1))])
+    assert home in conv and other != home
+    groups = [np.array([home]), np.array([other])]
     group_of = np.full(n, -1)
-    group_of[7], group_of[28] = 0, 1
+    group_of[home], group_of[other] = 0, 1
     cm = CellMap(grid, 1, np.full(n, n), {}, groups, group_of, np.zeros(n, int), "casadi", 0)
     atts, spurious, _notes = check_groups(chart, p, cm)
-    assert len(atts) == 1 and atts[0].groups == [0, 1] and spurious == []
-    ref = find_fixed_point(parkourbot, "touchdown", p)
+    assert len(atts) == 1 and sorted(atts[0].groups) == [0, 1] and spurious == []
     assert np.allclose(atts[0].points[0], ref.points[0], atol=1e-8)
 
 
