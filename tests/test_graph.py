@@ -15,6 +15,7 @@ import pytest
 
 from climb.planner.graph import build_graph, load_graph, node_task
 from climb.planner.model import ModelError
+from climb.planner.poincare import find_fixed_point
 from climb.planner.tasks import Cache, run_tasks
 
 PK = {"zeta0_hat": 0.85}
@@ -82,9 +83,12 @@ def test_sec_6_4_narrow_wall_needs_a_steep_leg(parkourbot):
 def test_bad_graph_input_is_one_line(parkourbot):
     with pytest.raises(ModelError, match="unknown controller parameter 'psi'.*valid: .*psi0"):
         build_graph(parkourbot, "touchdown", ("psi", [0.2]), ("d", [0.5]), workers=1, progress=False)
+    # a region next to the gait (from shooting) that leaves it out: its cells leave the grid
+    gait = find_fixed_point(parkourbot, "touchdown", parkourbot.with_params({**PK, "psi0": 0.35, "d": 0.5167}))
+    x, y = gait.points[0]
     with pytest.raises(ModelError, match="does not contain the attractor"):
         build_graph(parkourbot, "touchdown", ("psi0", [0.35]), ("d", [0.5167]), PK, grid_shape=(4, 4),
-                    region=([-1.4, 0.7], [-1.2, 0.93]), maps=1, workers=1, progress=False)
+                    region=([x - 0.2, y - 0.05], [x - 0.1, y + 0.05]), maps=1, workers=1, progress=False)
 
 
 def _slip_tasks(slip, n=2):

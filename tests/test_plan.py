@@ -50,7 +50,7 @@ to = {h1}
 value = 0.5167
 [[segment]]
 from = {h1}
-to = 2.0
+to = {h2}
 value = 0.6833
 """
 
@@ -75,7 +75,7 @@ def test_bad_terrain_files_are_one_clear_line(tmp_path, text, want):
 
 
 def test_a_terrain_file_is_read_as_data(tmp_path):
-    seq = load_terrain(_seq(tmp_path, TWO.format(h1=1.2)))
+    seq = load_terrain(_seq(tmp_path, TWO.format(h1=1.2, h2=2.0)))
     assert seq.parameter == "d" and seq.coordinate == "y"
     assert [(s.start, s.end, s.value) for s in seq.segments] == [(0.0, 1.2, 0.5167), (1.2, 2.0, 0.6833)]
     assert seq.segment_at(1.19) == 0 and seq.segment_at(1.2) == 1
@@ -105,7 +105,7 @@ def test_waypoints_are_visited_in_order(tg):
 
 def test_height_aware_plan_waits_for_the_next_segment_when_the_first_is_too_short(tg, tmp_path):
     a, b = parse_node(tg, "psi0=0.35,d=0.5167"), parse_node(tg, "psi0=0.5,d=0.6833")
-    roomy = plan_sequence(tg, load_terrain(_seq(tmp_path, TWO.format(h1=1.2), "a.toml")), a, b)
+    roomy = plan_sequence(tg, load_terrain(_seq(tmp_path, TWO.format(h1=1.2, h2=2.0), "a.toml")), a, b)
     assert roomy.found and roomy.verified
     assert roomy.switches[0]["kind"] == "controlled" and roomy.switches[0]["at_height"] == 0.0
     assert roomy.switches[1]["kind"] == "passive" and roomy.switches[1]["at_height"] == pytest.approx(1.2)
@@ -113,7 +113,7 @@ def test_height_aware_plan_waits_for_the_next_segment_when_the_first_is_too_shor
     e = tg.G.edges[a.id, "psi0=0.5,d=0.5167"]
     need = e["leaps"] * tg.node("psi0=0.5,d=0.5167").attractor["advance_per_leap"]["y"]
     assert need > 0.01
-    short = plan_sequence(tg, load_terrain(_seq(tmp_path, TWO.format(h1=0.01), "b.toml")), a, b)
+    short = plan_sequence(tg, load_terrain(_seq(tmp_path, TWO.format(h1=0.01, h2=2.0), "b.toml")), a, b)
     assert short.found and short.verified
     kinds = [s["kind"] for s in short.switches]
     assert kinds == ["passive", "controlled"]
@@ -133,7 +133,9 @@ def _descend(node):
 def test_descending_gaits_are_refused_in_a_climb(tg, tmp_path):
     a, b = parse_node(tg, "psi0=0.35,d=0.5167"), parse_node(tg, "psi0=0.5,d=0.6833")
     _descend(tg.node("psi0=0.5,d=0.5167"))
-    seq = load_terrain(_seq(tmp_path, TWO.format(h1=1.2)))
+    # the route that avoids the descending gait switches terrain at 1.2 m and then the controller:
+    # the second segment must hold that convergence (more than 0.8 m on the drag-reading default)
+    seq = load_terrain(_seq(tmp_path, TWO.format(h1=1.2, h2=4.0)))
     pl = plan_sequence(tg, seq, a, b)
     assert pl.found and "psi0=0.5,d=0.5167" not in pl.path
     _descend(tg.node("psi0=0.5,d=0.6833"))
