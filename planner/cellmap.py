@@ -425,8 +425,7 @@ def check_groups(chart: Chart, p, cm: CellMap, iterations=60, strict_entry=True,
         try:
             orb = find_fixed_point(model, chart.section.name, p, period=q, guesses=[tr[-1]], warmup=0,
                                    strict_entry=strict_entry)
-        except (NoOrbit, ValueError) as exc:
-            # ValueError: a shooting iterate with a non-finite phase duration
+        except NoOrbit as exc:
             spurious.append(k)
             notes[k] = f"no period-{q} orbit near the group: {exc}"
             continue

@@ -284,10 +284,16 @@ class Shooting:
         self.p_start = self.sched(-1) if controls else self.sched(0)
         self.sequence = sequence          # [(phase, guard, leap index)]
         self.ns = len(section.state_names)
+        self.nonfinite = 0                # iterates with a non-finite section point or phase duration
 
     def residual(self, z):
         m = self.model
         ns = self.ns
+        if not np.all(np.isfinite(z)):
+            # a solver step that diverged (a singular or non-finite Jacobian): no flow has a NaN
+            # or infinite duration, so the residual is non-finite and the solver reports failure
+            self.nonfinite += 1
+            return np.full(len(z), np.nan), np.full((len(z), len(z)), np.nan)
         s = z[:ns]
         T = z[ns:]
         x = np.array(self.section.to_state(s, self.p_start)).ravel()
@@ -477,7 +483,9 @@ def _shoot_from(model, section, sim, s0, p, period, controls, tol, max_iteration
             sol = optimize.root(fun, z0, jac=True, method=method, options=opts)
             z = sol.x if np.all(np.isfinite(sol.x)) and np.max(np.abs(sol.fun)) <= tol else None
         if z is None:
-            reasons.append(f"{method} did not converge")
+            why = " (an iterate had a non-finite phase duration)" if sh.nonfinite else ""
+            reasons.append(f"{method} did not converge{why}")
+            sh.nonfinite = 0
             continue
         if np.any(z[ns:] <= 0):
             reasons.append("a phase of non-positive duration")

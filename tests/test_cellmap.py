@@ -122,3 +122,33 @@ def test_dsac_release_chart_lifts_onto_the_guard_surface(dsac):
         x = np.array(chart.section.to_state(s, p)).ravel()
         assert abs(float(g(x, p))) < 1e-9
         assert abs(s[2] - np.pi) < np.pi
+
+
+def test_a_shooting_iterate_with_a_nan_duration_is_a_failed_iterate_not_a_crash(slip):
+    # seen during basins: a solver step (hybr/lm or Newton on a singular Jacobian) gave a NaN phase
+    # duration, and PhaseFlow.flow_jac raised a bare ValueError (int(floor(NaN))) out of
+    # find_fixed_point; now the iterate has a non-finite residual, the solver fails, and the
+    # NoOrbit reason says why
+    from climb.planner.integrate import phase_flow
+    from climb.planner.poincare import Section, Shooting, _sequence_of, poincare_map
+    p = slip.with_params({"alpha0": "70deg"})
+    orb = find_fixed_point(slip, "apex", p, guesses=[[0.945]])
+    sec = Section(slip, "apex")
+    r0 = poincare_map(slip, sec, orb.points[0], p, engine="casadi")
+    seq, durs = _sequence_of(r0.trajectory, sec)
+    sh = Shooting(slip, sec, p, None, seq, 1)
+    z = np.r_[orb.points[0], durs]
+    r, _J = sh.residual(z.copy())
+    assert np.max(np.abs(r)) < 1e-8          # the orbit solves the shooting system (a second solver)
+    for bad in (np.nan, np.inf):
+        zb = z.copy()
+        zb[1] = bad
+        r, J = sh.residual(zb)
+        assert not np.any(np.isfinite(r)) and not np.any(np.isfinite(J))
+        assert sh.newton(zb, 1e-11, 5) is None
+    assert sh.nonfinite >= 4
+    fl = phase_flow(slip, seq[0][0])
+    x0 = np.array(sec.to_state(orb.points[0], p)).ravel()
+    xa = np.r_[x0, 0.0] if fl.has_work else x0
+    with pytest.raises(ModelError, match="finite duration"):
+        fl.flow_jac(xa, p, np.nan)
