@@ -122,6 +122,25 @@ def test_dsac_release_chart_lifts_onto_the_guard_surface(dsac):
         x = np.array(chart.section.to_state(s, p)).ravel()
         assert abs(float(g(x, p))) < 1e-9
         assert abs(s[2] - np.pi) < np.pi
+    # the vectorized lift of a whole grid against scipy's scalar brentq on the same bracket
+    from scipy.optimize import brentq
+    C = Grid([0.0, -12.0], [1.0, 0.0], (6, 6)).centres()
+    S = chart.lift(C, p)
+    assert np.sum(np.all(np.isfinite(S), axis=1)) >= 30
+
+    def lam(c, tau):
+        return float(g(np.array(chart.section.to_state([c[0], c[1], tau], p)).ravel(), p))
+
+    compared = 0
+    for c, s in zip(C, S):
+        h = 2 * np.pi / 96
+        if not np.isfinite(s[2]) or lam(c, s[2] - h) * lam(c, s[2] + h) >= 0:
+            continue
+        tau = brentq(lambda t: lam(c, t), s[2] - h, s[2] + h, xtol=1e-13)
+        assert abs(chart.section.diff([0, 0, tau], [0, 0, s[2]])[2]) < 1e-11
+        compared += 1
+        assert lam(c, s[2] + 1e-6) > lam(c, s[2] - 1e-6)      # crossing upwards, the way release fires
+    assert compared >= 20
 
 
 def test_a_shooting_iterate_with_a_nan_duration_is_a_failed_iterate_not_a_crash(slip):

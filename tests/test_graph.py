@@ -114,6 +114,29 @@ def test_dask_local_cluster_gives_the_local_results(slip):
         assert a["label"] == b["label"] and a["attractors"] == b["attractors"]
 
 
+def test_nodes_batched_together_get_the_results_of_one_at_a_time(dsac, monkeypatch):
+    # basins_many maps all nodes' cells in a few shuffled, pipelined batch_map calls: each row is
+    # mapped on its own, so every node's basins must equal those of a run with that node alone
+    import climb.planner.cellmap as cellmap
+    from climb.planner.cellmap import Chart
+    from climb.planner.graph import node_tasks
+    chart = Chart(dsac, "release")
+    tasks = []
+    for a, d in ((1.02, 0.05), (1.8, 0.05), (1.28, 0.04)):
+        p = dsac.with_params({"I1": 1e-3, "omega": 8, "A": a, "d_wall": d})
+        tasks.append({"model": "dsac", "root": None, "params": [float(v) for v in p], "section": "release",
+                      "keep": chart.keep, "ref": chart.ref,
+                      "grid": {"lo": [0.0, -12.0], "hi": [1.0, 0.0], "shape": [8, 8]}, "maps": 3,
+                      "strict_entry": False, "iterations": 30})
+    monkeypatch.setattr(cellmap, "PIPELINE_CHUNKS", 2)
+    together = node_tasks(tasks)
+    alone = [node_task(t) for t in tasks]
+    assert sum(len(r["attractors"]) for r in alone) >= 1 and any(r["sink_outcomes"] for r in alone)
+    for a, b in zip(together, alone):
+        for key in ("label", "steps", "attractors", "spurious", "notes", "sink_outcomes", "maps"):
+            assert a[key] == b[key], key
+
+
 class Crash(RuntimeError):
     pass
 
