@@ -159,7 +159,8 @@ def plan_path(tg: TransitionGraph, start, goal, via=(), cost="switches", method=
 
 # -- simulation -----------------------------------------------------------------------------------------
 class Runner:
-    """Leap-by-leap true-map runs that keep the climber's height (the section drops it)."""
+    """Leap-by-leap true-map runs that keep the climber's height (the section drops it); the events
+    of each leap are enough for the height, so nothing is recorded (the compiled engine's map)."""
 
     def __init__(self, tg: TransitionGraph, coordinate="y"):
         self.tg, self.model, self.section = tg, tg.model, tg.chart.section
@@ -167,7 +168,7 @@ class Runner:
         self.coord = coordinate
 
     def leap(self, s, p):
-        r = poincare_map(self.model, self.section, s, p, leaps=1, sim=self.sim, record=True)
+        r = poincare_map(self.model, self.section, s, p, leaps=1, sim=self.sim)
         x0 = np.array(self.section.to_state(s, p)).ravel()
         h0 = base_coordinate(self.model, self.section.phase, x0, p, self.coord)
         if not r.ok:
