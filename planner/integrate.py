@@ -123,8 +123,8 @@ class PhaseFlow:
             if D == 0:
                 return np.array(xa, dtype=float)
             return np.array(self.cvodes(x0=xa, p=np.r_[p, D])["xf"]).ravel()
-        if not (np.isfinite(D) and D >= 0):
-            raise ModelError(f"phase {self.phase}: a flow needs a finite duration >= 0, got {D}")
+        if not np.isfinite(D):
+            raise ModelError(f"phase {self.phase}: a flow needs a finite duration, got {D}")
         Dc = STEPS_PER_CHUNK * self.time_step(p)
         x = np.array(xa, dtype=float)
         n = int(np.floor(D / Dc))
@@ -137,8 +137,8 @@ class PhaseFlow:
 
     def flow_jac(self, xa, p, D):
         """(x(D), dx(D)/dx0, f(x(D))) of the discrete flow."""
-        if not (np.isfinite(D) and D >= 0):
-            raise ModelError(f"phase {self.phase}: a flow needs a finite duration >= 0, got {D}")
+        if not np.isfinite(D):
+            raise ModelError(f"phase {self.phase}: a flow needs a finite duration, got {D}")
         Dc = STEPS_PER_CHUNK * self.time_step(p)
         x = np.array(xa, dtype=float)
         Phi = np.eye(self.nxa)
