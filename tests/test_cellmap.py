@@ -92,14 +92,23 @@ def test_groups_sharing_one_true_attractor_are_merged(parkourbot):
     lo, hi = chart.default_region(p)
     grid = Grid(lo, hi, (6, 6))
     n = grid.size
-    # two artificial groups in different cells: both iterate to the same gait
-    groups = [np.array([7]), np.array([28])]
+    ref = find_fixed_point(parkourbot, "touchdown", p)
+    # two artificial groups in different cells whose centres both iterate (the true map, 60 times)
+    # to the gait: the gait's own cell and the farthest such cell
+    S = grid.centres()
+    for _ in range(60):
+        S = batch_map(parkourbot, "touchdown", S, p).images
+    home = int(grid.index(chart.project(ref.points[:1]))[0])
+    conv = np.nonzero(np.all(np.abs(S - ref.points[0]) < 1e-6, axis=1))[0]
+    ij = np.array(np.unravel_index(np.arange(n), grid.shape)).T
+    other = int(conv[np.argmax(np.abs(ij[conv] - ij[home]).max(axis=1))])
+    assert home in conv and other != home
+    groups = [np.array([home]), np.array([other])]
     group_of = np.full(n, -1)
-    group_of[7], group_of[28] = 0, 1
+    group_of[home], group_of[other] = 0, 1
     cm = CellMap(grid, 1, np.full(n, n), {}, groups, group_of, np.zeros(n, int), "casadi", 0)
     atts, spurious, _notes = check_groups(chart, p, cm)
-    assert len(atts) == 1 and atts[0].groups == [0, 1] and spurious == []
-    ref = find_fixed_point(parkourbot, "touchdown", p)
+    assert len(atts) == 1 and sorted(atts[0].groups) == [0, 1] and spurious == []
     assert np.allclose(atts[0].points[0], ref.points[0], atol=1e-8)
 
 
@@ -113,3 +122,52 @@ def test_dsac_release_chart_lifts_onto_the_guard_surface(dsac):
         x = np.array(chart.section.to_state(s, p)).ravel()
         assert abs(float(g(x, p))) < 1e-9
         assert abs(s[2] - np.pi) < np.pi
+    # the vectorized lift of a whole grid against scipy's scalar brentq on the same bracket
+    from scipy.optimize import brentq
+    C = Grid([0.0, -12.0], [1.0, 0.0], (6, 6)).centres()
+    S = chart.lift(C, p)
+    assert np.sum(np.all(np.isfinite(S), axis=1)) >= 30
+
+    def lam(c, tau):
+        return float(g(np.array(chart.section.to_state([c[0], c[1], tau], p)).ravel(), p))
+
+    compared = 0
+    for c, s in zip(C, S):
+        h = 2 * np.pi / 96
+        if not np.isfinite(s[2]) or lam(c, s[2] - h) * lam(c, s[2] + h) >= 0:
+            continue
+        tau = brentq(lambda t: lam(c, t), s[2] - h, s[2] + h, xtol=1e-13)
+        assert abs(chart.section.diff([0, 0, tau], [0, 0, s[2]])[2]) < 1e-11
+        compared += 1
+        assert lam(c, s[2] + 1e-6) > lam(c, s[2] - 1e-6)      # crossing upwards, the way release fires
+    assert compared >= 20
+
+
+def test_a_shooting_iterate_with_a_nan_duration_is_a_failed_iterate_not_a_crash(slip):
+    # seen during basins: a solver step (hybr/lm or Newton on a singular Jacobian) gave a NaN phase
+    # duration, and PhaseFlow.flow_jac raised a bare ValueError (int(floor(NaN))) out of
+    # find_fixed_point; now the iterate has a non-finite residual, the solver fails, and the
+    # NoOrbit reason says why
+    from climb.planner.integrate import phase_flow
+    from climb.planner.poincare import Section, Shooting, _sequence_of, poincare_map
+    p = slip.with_params({"alpha0": "70deg"})
+    orb = find_fixed_point(slip, "apex", p, guesses=[[0.945]])
+    sec = Section(slip, "apex")
+    r0 = poincare_map(slip, sec, orb.points[0], p, engine="casadi")
+    seq, durs = _sequence_of(r0.trajectory, sec)
+    sh = Shooting(slip, sec, p, None, seq, 1)
+    z = np.r_[orb.points[0], durs]
+    r, _J = sh.residual(z.copy())
+    assert np.max(np.abs(r)) < 1e-8          # the orbit solves the shooting system (a second solver)
+    for bad in (np.nan, np.inf):
+        zb = z.copy()
+        zb[1] = bad
+        r, J = sh.residual(zb)
+        assert not np.any(np.isfinite(r)) and not np.any(np.isfinite(J))
+        assert sh.newton(zb, 1e-11, 5) is None
+    assert sh.nonfinite >= 4
+    fl = phase_flow(slip, seq[0][0])
+    x0 = np.array(sec.to_state(orb.points[0], p)).ravel()
+    xa = np.r_[x0, 0.0] if fl.has_work else x0
+    with pytest.raises(ModelError, match="finite duration"):
+        fl.flow_jac(xa, p, np.nan)

@@ -15,6 +15,7 @@ import pytest
 
 from climb.planner.graph import build_graph, load_graph, node_task
 from climb.planner.model import ModelError
+from climb.planner.poincare import find_fixed_point
 from climb.planner.tasks import Cache, run_tasks
 
 PK = {"zeta0_hat": 0.85}
@@ -82,9 +83,12 @@ def test_sec_6_4_narrow_wall_needs_a_steep_leg(parkourbot):
 def test_bad_graph_input_is_one_line(parkourbot):
     with pytest.raises(ModelError, match="unknown controller parameter 'psi'.*valid: .*psi0"):
         build_graph(parkourbot, "touchdown", ("psi", [0.2]), ("d", [0.5]), workers=1, progress=False)
+    # a region next to the gait (from shooting) that leaves it out: its cells leave the grid
+    gait = find_fixed_point(parkourbot, "touchdown", parkourbot.with_params({**PK, "psi0": 0.35, "d": 0.5167}))
+    x, y = gait.points[0]
     with pytest.raises(ModelError, match="does not contain the attractor"):
         build_graph(parkourbot, "touchdown", ("psi0", [0.35]), ("d", [0.5167]), PK, grid_shape=(4, 4),
-                    region=([-1.4, 0.7], [-1.2, 0.93]), maps=1, workers=1, progress=False)
+                    region=([x - 0.2, y - 0.05], [x - 0.1, y + 0.05]), maps=1, workers=1, progress=False)
 
 
 def _slip_tasks(slip, n=2):
@@ -108,6 +112,29 @@ def test_dask_local_cluster_gives_the_local_results(slip):
         remote = run_tasks(node_task, tasks, scheduler=client)
     for a, b in zip(local, remote):
         assert a["label"] == b["label"] and a["attractors"] == b["attractors"]
+
+
+def test_nodes_batched_together_get_the_results_of_one_at_a_time(dsac, monkeypatch):
+    # basins_many maps all nodes' cells in a few shuffled, pipelined batch_map calls: each row is
+    # mapped on its own, so every node's basins must equal those of a run with that node alone
+    import climb.planner.cellmap as cellmap
+    from climb.planner.cellmap import Chart
+    from climb.planner.graph import node_tasks
+    chart = Chart(dsac, "release")
+    tasks = []
+    for a, d in ((1.02, 0.05), (1.8, 0.05), (1.28, 0.04)):
+        p = dsac.with_params({"I1": 1e-3, "omega": 8, "A": a, "d_wall": d})
+        tasks.append({"model": "dsac", "root": None, "params": [float(v) for v in p], "section": "release",
+                      "keep": chart.keep, "ref": chart.ref,
+                      "grid": {"lo": [0.0, -12.0], "hi": [1.0, 0.0], "shape": [8, 8]}, "maps": 3,
+                      "strict_entry": False, "iterations": 30})
+    monkeypatch.setattr(cellmap, "PIPELINE_CHUNKS", 2)
+    together = node_tasks(tasks)
+    alone = [node_task(t) for t in tasks]
+    assert sum(len(r["attractors"]) for r in alone) >= 1 and any(r["sink_outcomes"] for r in alone)
+    for a, b in zip(together, alone):
+        for key in ("label", "steps", "attractors", "spurious", "notes", "sink_outcomes", "maps"):
+            assert a[key] == b[key], key
 
 
 class Crash(RuntimeError):
