@@ -1039,7 +1039,7 @@ def build_parser():
                        help="passive edge: the attractor mapped once in the new terrain (Fig 6.7, default) "
                             "or the attractor itself in the new basin")
         s.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler (default: local processes)")
-        s.add_argument("--workers", type=_positive_int, help="local processes (default: the CPU count)")
+        s.add_argument("--workers", type=_positive_int, help="local processes, one node a task (default: one process that batches every node through the compiled engine, which uses both cores; the CPU count without it)")
         s.add_argument("--cache", metavar="DIR", help="keep finished basins here; a rerun resumes")
         s.add_argument("--thesis-contact", action="store_true",
                        help="a stance may begin with the normal force pulling (the thesis's reading)")
