@@ -2,7 +2,7 @@
 
 `climb derive` emits generated/<model>/<model>_engine.c (C99, see modelgen/templates/engine.c.j2)
 next to the CasADi functions it calls. On first use it is compiled with the system C
-compiler (cc -O2, or $CC) into a shared library in a cache keyed by the hash of the
+compiler (cc -O3, or $CC) into a shared library in a cache keyed by the hash of the
 generated sources and the flags ($CLIMB_CACHE, else ~/.cache/climb); the library is
 written under a temporary name and renamed into place, so a concurrent build never
 loads a half-written file. `load_engine(model)` returns None, with one line on stderr,
@@ -29,7 +29,7 @@ import numpy as np
 from . import hybrid as _hybrid
 from .model import Model, ModelError
 
-CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared"]
+CFLAGS = ["-std=c99", "-O3", "-fno-math-errno", "-fPIC", "-shared"]   # no -ffast-math: NaN checks and IEEE results stay
 EVENT_LOG = 1024          # events kept per call in the Python build (the firmware default is 64)
 _DP = C.POINTER(C.c_double)
 _IP = C.POINTER(C.c_int)
