@@ -366,7 +366,11 @@ def cmd_simulate(args):
         s0 = np.array(guesses[0], dtype=float)
     else:
         from climb.planner.poincare import default_guesses
-        s0 = np.array(default_guesses(m, section, p)[0], dtype=float)
+        starts = default_guesses(m, section, p)
+        if not starts:
+            raise CliError(f"no point of the {section.name} section's search box completes a single map of "
+                           f"{m.name} at these parameters; give a starting point with --guess", code=3)
+        s0 = np.array(starts[0], dtype=float)
     if len(s0) != len(section.state_names):
         raise CliError(f"--guess needs {len(section.state_names)} values ({', '.join(section.state_names)})")
     changes = None

@@ -134,3 +134,11 @@ def test_usage_errors_are_one_line(args, want):
     assert rc == 2 and out == ""
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("climb: error:") and want in lines[0], err
+
+
+def test_simulate_without_a_start_that_completes_a_map_is_one_line():
+    """A wall gap no leap can cross (d = 1e9 m): the search box has no start, exit 3, one line."""
+    rc, out, err = climb("simulate", "parkourbot", "--leaps", "2", "--set", "d=1e9")
+    lines = err.strip().splitlines()
+    assert rc == 3 and out == "" and len(lines) == 1
+    assert "search box" in lines[0] and "--guess" in lines[0], err
