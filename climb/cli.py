@@ -541,11 +541,15 @@ def cmd_bench(args):
 
 # -- nonlinear analysis (issue 10): continue, sweep, reproduce ------------------------------
 def _range(text, what, step=False):
+    from climb.planner.model import ModelError, parse_value
     parts = text.split(":")
     try:
-        vals = [float(v) for v in parts]
-    except ValueError:
-        raise CliError(f"{what} expects A:B{':STEP' if step else ''} with numbers, got '{text}'") from None
+        vals = [parse_value(what, v) for v in parts]      # SI values; angles also as 30deg
+    except ModelError as exc:
+        if "finite" in str(exc):
+            raise CliError(f"{what}: the ends must be finite and different, got '{text}'") from None
+        raise CliError(f"{what} expects A:B{':STEP' if step else ''} with numbers (angles also as 30deg), "
+                       f"got '{text}'") from None
     if len(vals) != (3 if step else 2) and not (step and len(vals) == 2):
         raise CliError(f"{what} expects A:B{':STEP' if step else ''}, got '{text}'")
     import math

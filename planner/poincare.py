@@ -391,7 +391,8 @@ def find_fixed_point(model, section_name, p, period=1, guesses=None, controls=No
         g = np.asarray(g, dtype=float).ravel()
         if len(g) != len(section.state_names) or not np.all(np.isfinite(g)):
             raise ModelError(f"a guess needs {len(section.state_names)} finite values "
-                             f"({', '.join(section.state_names)}), got {len(g)}")
+                             f"({', '.join(section.state_names)}), got "
+                             f"{len(g) if len(g) != len(section.state_names) else ', '.join(f'{v:g}' for v in g)}")
         s = section.wrap(g)
         # settle on the attractor (if any) first: a few map iterations
         settled = s

@@ -142,3 +142,20 @@ def test_simulate_without_a_start_that_completes_a_map_is_one_line():
     lines = err.strip().splitlines()
     assert rc == 3 and out == "" and len(lines) == 1
     assert "search box" in lines[0] and "--guess" in lines[0], err
+
+
+def test_ranges_take_degrees_and_name_a_nan_guess():
+    rc, out, err = climb("continue", "dsac", "--param", "omega", "--range", "8:nan")
+    assert rc == 2 and "must be finite" in err and len(err.strip().splitlines()) == 1
+    rc, out, err = climb("continue", "dsac", "--param", "omega", "--range", "8:x")
+    assert rc == 2 and "--range expects A:B" in err and len(err.strip().splitlines()) == 1
+    rc, out, err = climb("fixed-point", "dsac", "--guess", "nan,1,2")
+    assert rc == 2 and "got nan, 1, 2" in err and len(err.strip().splitlines()) == 1
+    # 67deg:68deg:0.5deg is three values of alpha0 in radians
+    rc, out, err = climb("sweep", "slip_hopper", "--param", "alpha0", "--range", "67deg:68deg:0.5deg", "--ics", "2",
+                         "--leaps", "4", "--discard", "1", "--json")
+    assert rc == 0, err
+    import json
+    import math
+    vals = [q["value"] for q in json.loads(out)["points"]]
+    assert vals == pytest.approx([math.radians(67), math.radians(67.5), math.radians(68)], rel=1e-12)
