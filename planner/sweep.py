@@ -68,13 +68,35 @@ def _diff(section, A, B):
     return d
 
 
+def _vanishing_separation(section, X, scale, d):
+    """True when the separation |X[i + d] - X[i]| decays geometrically towards zero over the
+    window (Aitken's extrapolation of its start, middle and end), i.e. the iterates are still
+    converging onto a period-d orbit. A slowly converging period-1 gait with a multiplier near
+    -1 repeats every 2 leaps to tol long before it repeats every leap, and must not be called
+    period 2."""
+    e = np.max(np.abs(_diff(section, X[d:], X[:-d])) / scale, axis=1)
+    m = len(e)
+    if m < 3:
+        return False
+    e0, e1, e2 = e[0], e[m // 2], e[-1]
+    if not (e0 > e1 > e2 and e0 - e2 > 1e-3 * e0):
+        return False                     # constant (a genuine orbit) or not monotone
+    den = e0 + e2 - 2.0 * e1
+    limit = (e0 * e2 - e1 * e1) / den if den > 0 else 0.0
+    return limit < 0.01 * e2
+
+
 def detect_period(section, X, scale, max_period=32, tol=1e-6):
-    """Smallest k with X[i + k] = X[i] (to tol, in units of scale) over the recorded points."""
+    """Smallest k with X[i + k] = X[i] (to tol, in units of scale) over the recorded points;
+    a divisor of k onto whose orbit the iterates are still converging is returned instead."""
     X = np.asarray(X)
     n = len(X)
     for k in range(1, min(max_period, n // 2) + 1):
         d = np.abs(_diff(section, X[k:], X[:-k])) / scale
         if np.max(d) < tol:
+            for q in range(1, k):
+                if k % q == 0 and _vanishing_separation(section, X, scale, q):
+                    return q
             return k
     return None
 

@@ -173,3 +173,21 @@ def test_cli_sweep_bad_input(argv, needle):
     r = _climb(*argv)
     assert r.returncode != 0 and needle in r.stderr
     assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_period_detection_is_not_fooled_by_a_slow_flip_convergence():
+    """x -> -0.995 x converges to its fixed point while x[i+2] = x[i] to 1e-6 long before
+    x[i+1] = x[i]: that is period 1. A genuine 2-cycle (x -> -x about 0.3) stays period 2, and
+    a 2-cycle approached slowly (separation tending to 0.2, not 0) stays period 2 too."""
+    from types import SimpleNamespace
+
+    from climb.planner.sweep import detect_period
+    sec = SimpleNamespace(angle_index=None)
+    n = 100
+    slow = np.array([[5e-5 * (-0.995) ** i] for i in range(n)])
+    assert np.max(np.abs(slow[2:] - slow[:-2])) < 1e-6 < np.max(np.abs(slow[1:] - slow[:-1]))
+    assert detect_period(sec, slow, np.ones(1)) == 1
+    cycle = np.array([[0.3 * (-1) ** i] for i in range(n)])
+    assert detect_period(sec, cycle, np.ones(1)) == 2
+    approach = np.array([[0.5 + (-1) ** i * (0.1 + 1e-7 * 0.9 ** i)] for i in range(n)])
+    assert detect_period(sec, approach, np.ones(1)) == 2
