@@ -67,13 +67,8 @@ class Cache:
             raise
 
 
-def run_tasks(fn, tasks, scheduler=None, workers=None, cache=None, progress=None, on_result=None):
-    """Results of fn(task) for every task, in order.
-
-    scheduler: None (local: `workers` processes, in this process when workers is 1), or the
-    address of a dask.distributed scheduler ("tcp://host:8786"), or a distributed.Client.
-    cache: a Cache or a folder; finished results are written as they arrive.
-    """
+def _from_cache(tasks, cache, progress):
+    """(cache, results with the cached ones filled in, indices still to compute)."""
     if cache is not None and not isinstance(cache, Cache):
         cache = Cache(cache)
     results = [None] * len(tasks)
@@ -86,6 +81,17 @@ def run_tasks(fn, tasks, scheduler=None, workers=None, cache=None, progress=None
                 progress.step()
         else:
             todo.append(i)
+    return cache, results, todo
+
+
+def run_tasks(fn, tasks, scheduler=None, workers=None, cache=None, progress=None, on_result=None):
+    """Results of fn(task) for every task, in order.
+
+    scheduler: None (local: `workers` processes, in this process when workers is 1), or the
+    address of a dask.distributed scheduler ("tcp://host:8786"), or a distributed.Client.
+    cache: a Cache or a folder; finished results are written as they arrive.
+    """
+    cache, results, todo = _from_cache(tasks, cache, progress)
 
     def done(i, r):
         results[i] = r
@@ -137,18 +143,7 @@ def run_batched(fn_many, tasks, cache=None, progress=None):
     """Results of fn_many(list of tasks) -> list of results, in order, in this process: the tasks
     found in the cache are loaded, the rest computed in one call and written to the cache (the
     same files as run_tasks writes, so either resumes the other)."""
-    if cache is not None and not isinstance(cache, Cache):
-        cache = Cache(cache)
-    results = [None] * len(tasks)
-    todo = []
-    for i, t in enumerate(tasks):
-        r = cache.get(t) if cache is not None else None
-        if r is not None:
-            results[i] = r
-            if progress is not None:
-                progress.step()
-        else:
-            todo.append(i)
+    cache, results, todo = _from_cache(tasks, cache, progress)
     if todo:
         for i, r in zip(todo, fn_many([tasks[i] for i in todo])):
             results[i] = r
