@@ -6,6 +6,8 @@ turns on the slower variants (more random points, longer horizons).
 """
 from __future__ import annotations
 
+import json
+import subprocess
 import sys
 from functools import lru_cache
 from pathlib import Path
@@ -139,3 +141,33 @@ def angular_momentum(kin, masses, inertias, point):
 
 def rng(seed=0):
     return np.random.default_rng(seed)
+
+
+# -- many CLI calls in one fresh interpreter (one import of casadi) --------------------------------------
+_CLI_DRIVER = r"""
+import contextlib, io, json, sys, traceback
+from climb.cli import main
+out = {}
+for key, argv in json.loads(sys.argv[1]).items():
+    so, se = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
+        try:
+            rc = main(argv)
+        except SystemExit as exc:
+            rc = exc.code
+        except BaseException:
+            rc = "uncaught"
+            traceback.print_exc(file=se)
+    out[key] = [rc, so.getvalue(), se.getvalue()]
+sys.__stdout__.write(json.dumps(out))
+"""
+
+
+def run_cli_cases(cases, timeout=300, env=None):
+    """{key: (exit code, stdout, stderr)} of climb.cli.main for each {key: argv}; "uncaught" if it raised."""
+    r = subprocess.run([sys.executable, "-c", _CLI_DRIVER, json.dumps(cases)], cwd=ROOT, capture_output=True, text=True,
+                       timeout=timeout, env=env)
+    assert r.returncode == 0, r.stderr
+    return {k: tuple(v) for k, v in json.loads(r.stdout).items()}
+
+

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 import sys
 from functools import lru_cache
 
@@ -22,7 +21,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from conftest import ROOT, model
+from conftest import model, run_cli_cases
 
 PY = sys.executable
 RTOL, ATOL = 1e-12, 1e-13
@@ -450,32 +449,12 @@ CLI_CASES = {
 }
 
 
-_CLI_DRIVER = r"""
-import contextlib, io, json, sys, traceback
-from climb.cli import main
-out = {}
-for key, argv in json.loads(sys.argv[1]).items():
-    so, se = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
-        try:
-            rc = main(argv)
-        except SystemExit as exc:
-            rc = exc.code
-        except BaseException:
-            rc = "uncaught"
-            traceback.print_exc(file=se)
-    out[key] = [rc, so.getvalue(), se.getvalue()]
-sys.__stdout__.write(json.dumps(out))
-"""
 
 
 @pytest.fixture(scope="module")
 def cli_results():
     """All CLI cases through climb.cli.main in one fresh interpreter (one import of casadi)."""
-    r = subprocess.run([PY, "-c", _CLI_DRIVER, json.dumps({k: v[0] for k, v in CLI_CASES.items()})],
-                       cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    return {k: tuple(v) for k, v in json.loads(r.stdout).items()}
+    return run_cli_cases({k: v[0] for k, v in CLI_CASES.items()})
 
 
 @pytest.mark.parametrize("case", list(CLI_CASES))

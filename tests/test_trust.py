@@ -16,13 +16,12 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from conftest import ROOT, model
+from conftest import ROOT, model, run_cli_cases
 
 from climb.modelgen.audit import AuditError, load_published
 from climb.modelgen.safe_expr import ExpressionError, parse_expression
@@ -165,30 +164,6 @@ def test_shipped_published_files_pass_the_reader():
 
 
 # -- the CLI: derive, audit, fixed-point, in one interpreter ------------------------------------
-_CLI_DRIVER = r"""
-import contextlib, io, json, sys, traceback
-from climb.cli import main
-out = {}
-for key, argv in json.loads(sys.argv[1]).items():
-    so, se = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(so), contextlib.redirect_stderr(se):
-        try:
-            rc = main(argv)
-        except SystemExit as exc:
-            rc = exc.code
-        except BaseException:
-            rc = "uncaught"
-            traceback.print_exc(file=se)
-    out[key] = [rc, so.getvalue(), se.getvalue()]
-sys.__stdout__.write(json.dumps(out))
-"""
-
-
-def run_cli_cases(cases, timeout=300, env=None):
-    r = subprocess.run([PY, "-c", _CLI_DRIVER, json.dumps(cases)], cwd=ROOT, capture_output=True, text=True,
-                       timeout=timeout, env=env)
-    assert r.returncode == 0, r.stderr
-    return {k: tuple(v) for k, v in json.loads(r.stdout).items()}
 
 
 @pytest.fixture(scope="module")
