@@ -629,7 +629,6 @@ def continue_branch(problem, z0, lam0, lo, hi, direction=0, switch=True, progres
     """Continue the branch through (z0, lam0) over [lo, hi] in both directions (direction 0) or one
     (+1 / -1), switch at period doublings; returns (branches, bifurcations)."""
     cont = Continuation(problem, lo, hi, progress=progress, max_points=max_points, ds_max=ds_max)
-    n = len(z0)
     r, J, rl, mono = problem.evaluate(np.asarray(z0, float), lam0)
     A = np.c_[J, rl]
     t = np.linalg.svd(A)[2][-1]

@@ -14,7 +14,6 @@ independent sources:
 """
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
