@@ -216,19 +216,25 @@ def _sim_result(leaps, outcome, h, log):
     return {"leaps": leaps, "outcome": outcome, "height_gained": h, "log": log}
 
 
-def plan(tg, start, goal, via=(), cost="switches", method="dijkstra", attempts=5):
-    """A verified plan on the graph alone (no terrain sequence)."""
-    tried = []
-    failed = []
+def _verified(tg, attempts, search, simulate, heights_of=None):
+    """Search a path, simulate it in closed loop, and on a failed edge mark it and search again.
+
+    search() -> (path, heights or None, cost); simulate(path, heights) -> (sim, bad) with bad None,
+    an edge (a, b), or a string naming a failure no other route avoids."""
+    tried, failed = [], []
     try:
         for _ in range(attempts):
-            path, total = plan_path(tg, start, goal, via, cost, method)
-            sim, bad = simulate_path(tg, path)
-            sw = _switches(tg, path, None)
+            path, heights, total = search()
+            sim, bad = simulate(path, heights)
             if bad is None:
-                return Plan(True, "", path, sw, total, True, _public(sim), tried, sim)
-            tried.append({"path": path, "failed_edge": f"{bad[0]} -> {bad[1]}", "leap": sim["leaps"],
-                          "outcome": sim["outcome"]})
+                return Plan(True, "", path, _switches(tg, path, heights), total, True, _public(sim), tried, sim)
+            entry = {"path": path, "failed_edge": bad if isinstance(bad, str) else f"{bad[0]} -> {bad[1]}",
+                     "leap": sim["leaps"], "outcome": sim["outcome"]}
+            if heights is not None:
+                entry["height"] = sim["height_gained"]
+            tried.append(entry)
+            if isinstance(bad, str):
+                raise NoPlan(f"the plan fails in simulation at leap {sim['leaps']}: {sim['outcome']} ({bad})")
             tg.G.edges[bad]["failed"] = True
             failed.append(bad)
         raise NoPlan(f"no plan survived simulation in {attempts} attempts (last: edge {tried[-1]['failed_edge']}, "
@@ -238,6 +244,14 @@ def plan(tg, start, goal, via=(), cost="switches", method="dijkstra", attempts=5
     finally:
         for e in failed:
             tg.G.edges[e]["failed_in_simulation"] = True
+
+
+def plan(tg, start, goal, via=(), cost="switches", method="dijkstra", attempts=5):
+    """A verified plan on the graph alone (no terrain sequence)."""
+    def search():
+        path, total = plan_path(tg, start, goal, via, cost, method)
+        return path, None, total
+    return _verified(tg, attempts, search, lambda path, _h: simulate_path(tg, path))
 
 
 def _public(sim):
@@ -268,32 +282,16 @@ def plan_sequence(tg: TransitionGraph, seq, start, goal=None, via=(), cost="swit
     if goal is not None and abs(goal.terrain - seq.segments[-1].value) > 1e-9 * max(1.0, abs(goal.terrain)):
         raise ModelError(f"the goal node {goal.id} is not in the last segment's terrain "
                          f"({seq.parameter} = {fmt(seq.segments[-1].value)})")
-    tried, failed = [], []
     try:
         _check_gait(start, "start")
         for n in via:
             _check_gait(n, "via")
         if goal is not None:
             _check_gait(goal, "goal")
-        for _ in range(attempts):
-            path, heights, total = _search_sequence(tg, seq, start, goal, via, cost)
-            sim, bad = simulate_sequence(tg, seq, path, heights, max_leaps=max_leaps)
-            sw = _switches(tg, path, heights)
-            if bad is None:
-                return Plan(True, "", path, sw, total, True, _public(sim), tried, sim)
-            tried.append({"path": path, "failed_edge": bad if isinstance(bad, str) else f"{bad[0]} -> {bad[1]}",
-                          "leap": sim["leaps"], "outcome": sim["outcome"], "height": sim["height_gained"]})
-            if isinstance(bad, str):
-                raise NoPlan(f"the plan fails in simulation at leap {sim['leaps']}: {sim['outcome']} ({bad})")
-            tg.G.edges[bad]["failed"] = True
-            failed.append(bad)
-        raise NoPlan(f"no plan survived simulation in {attempts} attempts (last: edge {tried[-1]['failed_edge']}, "
-                     f"{tried[-1]['outcome']} at leap {tried[-1]['leap']})")
     except NoPlan as exc:
-        return Plan(False, str(exc), [], [], None, False, {}, tried)
-    finally:
-        for e in failed:
-            tg.G.edges[e]["failed_in_simulation"] = True
+        return Plan(False, str(exc), [], [], None, False, {}, [])
+    return _verified(tg, attempts, lambda: _search_sequence(tg, seq, start, goal, via, cost),
+                     lambda path, heights: simulate_sequence(tg, seq, path, heights, max_leaps=max_leaps))
 
 
 def _search_sequence(tg, seq, start, goal, via, cost):
