@@ -3,7 +3,8 @@
 The engine is C99 generated from the same hybrid description as model.json (phases,
 guards with direction, resets, sections, outcomes) by the jinja2 templates engine.*.j2.
 The vector fields it needs are CasADi functions composed here from the model's own
-functions (so nothing is re-derived): per phase the augmented right-hand side (state and
+functions (so nothing is re-derived; modelgen.sxrewrite only rewrites sin/cos of sums by the
+addition theorems, so that each angle costs one sincos): per phase the augmented right-hand side (state and
 motor power), its Jacobian (the variational equations), all guard values in one call,
 the contact forces, the time scale and the timeout; per guard its Jacobian, reset and
 reset Jacobian; per section the embedding, the extraction and their Jacobians. They go
@@ -18,8 +19,9 @@ from pathlib import Path
 import casadi as ca
 
 from .emit import _TEMPLATES as TEMPLATES, mark_unused_parameters
+from .sxrewrite import hoist_parameters, share_trigonometry
 
-ENGINE_VERSION = "1"
+ENGINE_VERSION = "2"
 
 # outcomes every engine has besides the model's own (guard outcomes, at-entry outcomes, timeouts)
 GENERIC_OUTCOMES = ["left_friction_cone", "integration_failed", "mass_matrix_not_positive_definite",
@@ -38,7 +40,8 @@ def engine_functions(name: str, funcs: dict, desc: dict) -> list:
     opts = {"cse": True}
 
     def add(fname, ins, in_names, outs, out_names):
-        out.append(ca.Function(f"{name}_e_{fname}", ins, [_dense(o) for o in outs], in_names, out_names, opts))
+        f = ca.Function(f"{name}_e_{fname}", ins, [_dense(o) for o in outs], in_names, out_names, opts)
+        out.append(share_trigonometry(f))
 
     scales = funcs["scales"]
     for ph in desc["phase_order"]:
@@ -53,14 +56,19 @@ def engine_functions(name: str, funcs: dict, desc: dict) -> list:
         nxa = nx + (1 if motor is not None else 0)
         xa = ca.SX.sym("x", nxa)
         fa = ca.substitute(ca.vertcat(*parts), x, xa[:nx])
-        add(f"{ph}_f", [xa, p], ["x", "p"], [fa], ["xdot"])
-        add(f"{ph}_jac", [x, p], ["x", "p"], [ca.jacobian(rhs, x)], ["df_dx"])
-        add(f"{ph}_mass", [x, p], ["x", "p"], [funcs[f"{ph}_mass_matrix"](x, p)], ["M"])
         guards = [g for g in sorted(desc["guards"]) if desc["guards"][g]["phase"] == ph]
         gv = [funcs[f"guard_{g}"](x, p) for g in guards] or [ca.SX.zeros(1)]
+        # f and the guards at the end of a step in one call (they share the trigonometry); both
+        # take [p; pre(p)]: the parameter-only part is evaluated once per phase run
+        fg = share_trigonometry(ca.Function("fg", [xa, p], [fa, ca.substitute(ca.vertcat(*gv), x, xa[:nx])],
+                                            ["x", "p"], ["xdot", "g"], opts))
+        ps, c, xs, pext, (f_main, g_main) = hoist_parameters(fg)
+        add(f"{ph}_pre", [ps], ["p"], [c], ["c"])
+        add(f"{ph}_f", [xs, pext], ["x", "pc"], [f_main], ["xdot"])
+        add(f"{ph}_jac", [x, p], ["x", "p"], [ca.jacobian(rhs, x)], ["df_dx"])
+        add(f"{ph}_mass", [x, p], ["x", "p"], [funcs[f"{ph}_mass_matrix"](x, p)], ["M"])
         add(f"{ph}_guards", [x, p], ["x", "p"], [ca.vertcat(*gv)], ["g"])
-        # f and the guards at the end of a step in one call: they share the trigonometry
-        add(f"{ph}_fg", [xa, p], ["x", "p"], [fa, ca.substitute(ca.vertcat(*gv), x, xa[:nx])], ["xdot", "g"])
+        add(f"{ph}_fg", [xs, pext], ["x", "pc"], [f_main, g_main], ["xdot", "g"])
         ts = funcs.get(f"{ph}_time_scale")
         tsv = ts(p) if ts is not None else scales(p)[1]
         md = funcs.get(f"{ph}_max_duration")
@@ -113,6 +121,7 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
                        "has_work": has_work, "guards": gl, "ng": len(gl),
                        "has_contact": f"{ph}_contact_force" in desc["functions"],
                        "n_contact": fsize.get(f"{name}_e_{ph}_contact", 0),
+                       "npc": len(desc["parameters"]) + fsize[f"{name}_e_{ph}_pre"],
                        "nq": fsize[f"{name}_e_{ph}_mass"],
                        "clock_index": -1 if pd["clock_index"] is None else pd["clock_index"],
                        "timeout": oc(pd.get("timeout_outcome") or f"no_event_in_{ph}"),
@@ -152,6 +161,7 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
         "ns_max": max([s["ns"] for s in s_ctx] + [1]),
         "nt_max": max([p["n_contact"] for p in ph_ctx] + [2]),
         "nq_max": max(p["nq"] for p in ph_ctx),
+        "npc_max": max(p["npc"] for p in ph_ctx),
         "period": repr(float(clock["period"])) if clock else "0.0",
         "sz_arg": max([f.sz_arg() for f in fns] + [2]), "sz_res": max([f.sz_res() for f in fns] + [2]),
         "sz_iw": max(f.sz_iw() for f in fns) + 1, "sz_w": max(f.sz_w() for f in fns) + 1,

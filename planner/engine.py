@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes as C
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import sys
@@ -30,6 +31,13 @@ from . import hybrid as _hybrid
 from .model import Model, ModelError
 
 CFLAGS = ["-std=c99", "-O3", "-fno-math-errno", "-fPIC", "-shared"]   # no -ffast-math: NaN checks and IEEE results stay
+# The library is built on the machine that loads it, so it may use that machine's instructions
+# (FMA and AVX2 on x86-64: about 13 % fewer instructions a DSAC map); fused multiply-adds change
+# the last bits only. The cache key holds the CPU's identity, so a cache shared between machines
+# never loads a library built for another CPU. -fno-semantic-interposition lets -fPIC code inline
+# CasADi's small global helpers (casadi_sq). CLIMB_NATIVE=0 builds the portable library; so does
+# a compiler that refuses the flags.
+NATIVE_FLAGS = ["-march=native", "-ffp-contract=fast", "-fno-semantic-interposition"]
 EVENT_LOG = 1024          # events kept per call in the Python build (the firmware default is 64)
 _DP = C.POINTER(C.c_double)
 _IP = C.POINTER(C.c_int)
@@ -50,6 +58,22 @@ def _compiler():
     if cc:
         return shutil.which(cc) or (cc if os.path.exists(cc) else None)
     return shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+
+
+def _cpu_identity() -> bytes:
+    """What tells this CPU's instruction set apart: the architecture and, on Linux, the model
+    and feature flags of /proc/cpuinfo."""
+    ident = platform.machine().encode()
+    try:
+        with open("/proc/cpuinfo", "rb") as fh:
+            for line in fh:
+                if line.split(b":")[0].strip() in (b"model name", b"flags", b"Features", b"CPU part"):
+                    ident += b"\0" + line.strip()
+                if line.strip() == b"":
+                    break         # the first processor describes them all
+    except OSError:
+        pass
+    return ident
 
 
 def engine_sources(model: Model):
@@ -81,11 +105,14 @@ def build_library(model: Model) -> Path | None:
     if cc is None:
         _warn("cc", "no C compiler found (cc, gcc, clang or $CC): using the slower CasADi engine")
         return None
+    native = os.environ.get("CLIMB_NATIVE", "1") != "0"
     h = hashlib.sha256()
     for f in src:
         h.update(f.name.encode() + b"\0" + f.read_bytes())
     flags = CFLAGS + [f"-D{model.name.upper()}_EVENT_LOG={EVENT_LOG}"]
     h.update(" ".join([cc] + flags).encode())
+    if native:
+        h.update(" ".join(NATIVE_FLAGS).encode() + b"\0" + _cpu_identity())
     key = h.hexdigest()[:24]
     out_dir = cache_dir()
     lib = out_dir / f"{model.name}_engine_{key}.so"
@@ -96,7 +123,9 @@ def build_library(model: Model) -> Path | None:
         fd, tmp = tempfile.mkstemp(prefix=f".{model.name}_engine_", suffix=".so", dir=out_dir)
         os.close(fd)
         cmd = [cc, *flags, "-o", tmp, str(src[0]), str(src[2]), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = subprocess.run(cmd[:1] + NATIVE_FLAGS + cmd[1:] if native else cmd, capture_output=True, text=True)
+        if proc.returncode != 0 and native:
+            proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             os.unlink(tmp)
             first = (proc.stderr.strip().splitlines() or ["?"])[0]
@@ -142,7 +171,7 @@ class CompiledEngine:
         if self.sections:
             f["map"] = self._map = getattr(lib, f"{n}_map")
             # raw addresses (c_void_p): the cheapest ctypes conversion for one map per call
-            f["map"].argtypes = [C.c_void_p, C.POINTER(Options), C.c_int, C.c_void_p, C.c_void_p, C.c_void_p,
+            f["map"].argtypes = [C.c_void_p, C.c_void_p, C.c_int, C.c_void_p, C.c_void_p, C.c_void_p,
                                  C.c_int, C.c_int, C.c_void_p, C.c_void_p]
             f["map"].restype = C.c_int
             f["batch"] = getattr(lib, f"{n}_batch_map")
@@ -165,6 +194,7 @@ class CompiledEngine:
         f["counters"].argtypes = [C.c_void_p, C.POINTER(C.c_long)]
         self._local = threading.local()
         self._options: dict = {}
+        self._option_address: dict = {}     # map()'s look-up; the Options objects stay in _options
         self._sections = {sn: (k, len(model.desc["sections"][sn]["state"])) for k, sn in enumerate(self.sections)}
         self.event_log = EVENT_LOG
 
@@ -240,38 +270,46 @@ class CompiledEngine:
 
     # -- calls ------------------------------------------------------------------------
     def _buffers(self):
+        """This thread's call buffers: (addresses, numpy views) of the section point, the start
+        parameters, the image and the monodromy, plus the workspace address. One map call then
+        costs a numpy copy in, the ctypes call with plain integers, and a copy out."""
         b = getattr(self._local, "buf", None)
         if b is None:
             ns = max([len(self.model.desc["sections"][sn]["state"]) for sn in self.sections] + [1])
-            b = self._local.buf = ((C.c_double * ns)(), (C.c_double * self.np)(), (C.c_double * ns)(),
-                                   (C.c_double * (ns * ns))())
+            raw = ((C.c_double * ns)(), (C.c_double * self.np)(), (C.c_double * ns)(), (C.c_double * (ns * ns))())
+            views = tuple(np.frombuffer(r) for r in raw)
+            b = self._local.buf = (raw, tuple(C.addressof(r) for r in raw), views, C.addressof(self.workspace()))
         return b
 
     def map(self, section_name, s, p_start, P=None, leaps=1, monodromy=False, strict_entry=True,
             friction=None, rtol=None, atol=None):
         """(image, outcome, monodromy or None) of `leaps` section maps; P: rows of per-leap parameters."""
         si, ns = self._sections.get(section_name) or (self.section_index(section_name), None)
-        sl = np.asarray(s, dtype=float).ravel().tolist()
-        pl = np.asarray(p_start, dtype=float).ravel().tolist()
-        if len(sl) != ns:
-            raise ModelError(f"section {section_name} points have {ns} values, got {len(sl)}")
-        if len(pl) != self.np:
+        _raw, (sa, pa, oa, ma), (sv, pv, ov, mv), wsa = self._local.buf if hasattr(self._local, "buf") \
+            else self._buffers()
+        s = np.asarray(s, dtype=float)
+        p_start = np.asarray(p_start, dtype=float)
+        if s.size != ns:
+            raise ModelError(f"section {section_name} points have {ns} values, got {s.size}")
+        if p_start.size != self.np:
             raise ModelError(f"model {self.name} has {self.np} parameters")
-        sb, pb, ob, mb = self._buffers()
-        sb[:ns] = sl
-        pb[:] = pl
+        sv[:ns] = s.ravel()
+        pv[:] = p_start.ravel()
         if P is None:
-            Pa, rows = pb, 1
+            Pa, rows = pa, 1
         else:
             P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
             rows = P.shape[0]
             if P.size != rows * self.np:
                 raise ModelError(f"model {self.name} has {self.np} parameters")
             Pa = P.ctypes.data
-        o = self.options(strict_entry, friction, rtol, atol)
-        rc = self._map(self.workspace(), o, si, sb, pb, Pa, rows, int(leaps), ob, mb if monodromy else None)
-        out = np.array(ob[:ns])
-        mono = np.array(mb[:ns * ns]).reshape(ns, ns, order="F") if monodromy else None
+        okey = (strict_entry, friction, rtol, atol, _hybrid.MAX_STEPS_PER_PHASE)
+        oaddr = self._option_address.get(okey)
+        if oaddr is None:
+            oaddr = self._option_address[okey] = C.addressof(self.options(strict_entry, friction, rtol, atol))
+        rc = self._map(wsa, oaddr, si, sa, pa, Pa, rows, int(leaps), oa, ma if monodromy else None)
+        out = ov[:ns].copy()
+        mono = mv[:ns * ns].reshape(ns, ns, order="F").copy() if monodromy else None
         return out, self.outcomes[rc], mono
 
     def simulate(self, phase, x0, P, stop_guard=None, stops=1, max_events=0, strict_entry=True, friction=None,

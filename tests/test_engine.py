@@ -328,6 +328,38 @@ def test_concurrent_builds_share_one_cached_library(tmp_path):
     assert [f.name for f in tmp_path.iterdir()] == [os.path.basename(paths.pop())]   # no half-written files
 
 
+_MAP_ONE = _BUILD + """
+import numpy as np
+m = load_model("dsac")
+p = m.with_params({"I1": 1e-3, "omega": 10.0})
+s1, oc, _ = eng.map("release", [0.47084664225296733, -2.4173557140460034, 3.4994116861035054], p)
+print(oc, *[repr(float(v)) for v in s1])
+"""
+
+
+def test_native_and_portable_builds_agree_and_a_refusing_compiler_gets_the_portable_one(tmp_path):
+    """The machine-specific library (FMA, -march=native) and the portable one are cached apart
+    and agree to rounding; a compiler that refuses the native flags still builds the portable
+    library (the fallback of planner.engine.build_library)."""
+    fake_cc = tmp_path / "cc-without-native"
+    real = shutil.which("cc") or shutil.which("gcc")
+    fake_cc.write_text(f"#!/bin/sh\nfor a in \"$@\"; do [ \"$a\" = -march=native ] && exit 1; done\nexec {real} \"$@\"\n")
+    fake_cc.chmod(0o755)
+    runs = {}
+    for tag, extra in (("native", {}), ("portable", {"CLIMB_NATIVE": "0"}), ("refusing", {"CC": str(fake_cc)})):
+        env = {**os.environ, "CLIMB_CACHE": str(tmp_path / tag), **extra}
+        r = subprocess.run([PY, "-c", _MAP_ONE, "dsac"], env=env, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0 and not r.stderr.strip(), r.stderr
+        path, rest = r.stdout.splitlines()
+        runs[tag] = (os.path.basename(path), rest.split())
+    assert runs["native"][0] != runs["portable"][0]           # different flags, different cache keys
+    for tag in runs:
+        assert runs[tag][1][0] == "completed"
+    a, b, c = (np.array([float(v) for v in runs[t][1][1:]]) for t in ("native", "portable", "refusing"))
+    assert np.max(np.abs(a - b)) < 1e-11
+    assert np.array_equal(b, c)                            # the refused native flags left the portable build
+
+
 def test_no_compiler_warns_once_and_falls_back(tmp_path):
     code = _BUILD + """
 import numpy as np

@@ -186,18 +186,18 @@ typedef int (*fn_t)(const casadi_real**, casadi_real**, casadi_int*, casadi_real
 
 typedef struct {
     int nx, nxa, ng, has_work, clock_index, timeout, n_contact, nq;
-    fn_t f, fg, jac, guards, times, contact, mass;
+    fn_t f, fg, jac, guards, times, contact, mass, pre;
     int guard_ids[DSAC_NG_MAX];
 } phase_info;
 
 static const phase_info PHASES[DSAC_N_PHASES] = {
     { 7, 8, 2, 1, 6, 1, 0, 3,
       dsac_e_flight_f, dsac_e_flight_fg, dsac_e_flight_jac, dsac_e_flight_guards, dsac_e_flight_times,
-      NULL, dsac_e_flight_mass,
+      NULL, dsac_e_flight_mass, dsac_e_flight_pre,
       { 0, 1 } },
     { 7, 8, 2, 1, 6, 2, 2, 3,
       dsac_e_stance_f, dsac_e_stance_fg, dsac_e_stance_jac, dsac_e_stance_guards, dsac_e_stance_times,
-      dsac_e_stance_contact, dsac_e_stance_mass,
+      dsac_e_stance_contact, dsac_e_stance_mass, dsac_e_stance_pre,
       { 2, 3 } }
 };
 
@@ -317,10 +317,17 @@ static int call1(dsac_workspace* ws, fn_t f, const casadi_real* a0, const casadi
     return f(ws->arg, ws->res, ws->iw, ws->w, 0);
 }
 
-static void rhs(dsac_workspace* ws, const phase_info* ph, const casadi_real* x, const casadi_real* p,
-                casadi_real* out) {
+/* ws->pc = [p; pre(p)] for phase ph: once at every phase start (run_phase, and each entry of the
+ * real-time stepper), before any rhs() or rk_step() of that phase */
+static void prepare(dsac_workspace* ws, const phase_info* ph, const casadi_real* p) {
+    int i;
+    for (i = 0; i < DSAC_NP; i++) ws->pc[i] = p[i];
+    call1(ws, ph->pre, p, NULL, ws->pc + DSAC_NP, NULL);
+}
+
+static void rhs(dsac_workspace* ws, const phase_info* ph, const casadi_real* x, casadi_real* out) {
     ws->n_rhs++;
-    call1(ws, ph->f, x, p, out, NULL);
+    call1(ws, ph->f, x, ws->pc, out, NULL);
 }
 
 static int all_finite(const casadi_real* v, int n) {
@@ -341,17 +348,17 @@ static int crossed(casadi_real a, casadi_real b, int direction) {
 /* One DOP853 step of size h from y with k[0] = f(y): ynew, k[1..12] (k[12] = f(ynew)), the
  * guards at ynew (ws->gnew) and the stage states. Returns scipy's error norm (<= 1: accept) when want_err, else 0. */
 static casadi_real rk_step(dsac_workspace* ws, const phase_info* ph, const casadi_real* y, casadi_real h,
-                           const casadi_real* p, casadi_real* ynew, const dsac_options* opt, int want_err) {
+                           casadi_real* ynew, const dsac_options* opt, int want_err) {
     int n = ph->nxa, s, i;
     for (i = 0; i < n; i++) ws->ystage[0][i] = y[i];
     for (s = 1; s < 12; s++) {
         stage_combination(s, n, y, h, &ws->k[0][0], DSAC_NXA_MAX, ws->ystage[s]);
-        rhs(ws, ph, ws->ystage[s], p, ws->k[s]);
+        rhs(ws, ph, ws->ystage[s], ws->k[s]);
     }
     stage_combination(12, n, y, h, &ws->k[0][0], DSAC_NXA_MAX, ynew);
     /* f(ynew) (the next step's first stage) and the guards there, in one call */
     ws->n_rhs++;
-    call1(ws, ph->fg, ynew, p, ws->k[12], ws->gnew);
+    call1(ws, ph->fg, ynew, ws->pc, ws->k[12], ws->gnew);
     if (!want_err) return 0;
     {
         casadi_real e5 = 0, e3 = 0, denom;
@@ -395,11 +402,11 @@ static void var_step(dsac_workspace* ws, const phase_info* ph, casadi_real h, co
 
 /* dense output of the accepted step y -> ynew of size h (3 more stages), as scipy's Dop853DenseOutput */
 static void dense_prepare(dsac_workspace* ws, const phase_info* ph, const casadi_real* y, const casadi_real* ynew,
-                          casadi_real h, const casadi_real* p) {
+                          casadi_real h) {
     int n = ph->nxa, s, j, i, r;
     for (s = 13; s < 16; s++) {
         stage_combination(s, n, y, h, &ws->k[0][0], DSAC_NXA_MAX, ws->ytmp);
-        rhs(ws, ph, ws->ytmp, p, ws->k[s]);
+        rhs(ws, ph, ws->ytmp, ws->k[s]);
     }
     for (i = 0; i < n; i++) {
         casadi_real dy = ynew[i] - y[i];
@@ -547,6 +554,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
     r.guard = -1;
     r.outcome = DSAC_COMPLETED;
     r.d = 0;
+    prepare(ws, ph, p);
     record(ws, ph, 0, ws->y);
     entry_guards(ws, ph, ws->y, p, disarm, opt->strict_entry);
     for (i = 0; i < ph->ng; i++) {
@@ -554,13 +562,13 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
         if (active[i] && G->at_entry >= 0 && opt->strict_entry && G->direction * ws->g[i] >= 0) {
             r.guard = i;
             r.outcome = G->at_entry;
-            rhs(ws, ph, ws->y, p, ws->k[12]);
+            rhs(ws, ph, ws->y, ws->k[12]);
             return r;
         }
     }
     if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->y, p, opt->friction) > 0) {
         r.outcome = DSAC_LEFT_FRICTION_CONE;
-        rhs(ws, ph, ws->y, p, ws->k[12]);
+        rhs(ws, ph, ws->y, ws->k[12]);
         return r;
     }
     call1(ws, ph->times, p, NULL, ts_tmax, NULL);
@@ -570,7 +578,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
         r.outcome = DSAC_INTEGRATION_FAILED;
         return r;
     }
-    rhs(ws, ph, ws->y, p, ws->k[0]);
+    rhs(ws, ph, ws->y, ws->k[0]);
     if (!all_finite(ws->k[0], n)) {
         /* the equations are not defined here (a singular mass matrix: zero masses and inertias) */
         for (i = 0; i < n; i++) ws->k[12][i] = ws->k[0][i];
@@ -587,7 +595,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
             return r;
         }
         ws->n_steps++;
-        err = rk_step(ws, ph, ws->y, h, p, ws->ynew, opt, 1);
+        err = rk_step(ws, ph, ws->y, h, ws->ynew, opt, 1);
         if (!(err <= 1) || !all_finite(ws->ynew, n)) {
             /* rejected (a non-finite trial state counts as a large error) */
             casadi_real fac = isfinite(err) ? (casadi_real)0.9 * pow(err, (casadi_real)-0.125) : (casadi_real)0.2;
@@ -597,7 +605,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
             if (h <= (casadi_real)1e-14 * (t > ts_tmax[0] ? t : ts_tmax[0])) {
                 r.outcome = DSAC_INTEGRATION_FAILED;
                 r.d = t;
-                rhs(ws, ph, ws->y, p, ws->k[12]);
+                rhs(ws, ph, ws->y, ws->k[12]);
                 return r;
             }
             continue;
@@ -608,7 +616,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
             fric = 1;
         if (hit >= 0 || fric) {
             int which = -1;
-            dense_prepare(ws, ph, ws->y, ws->ynew, h, p);
+            dense_prepare(ws, ph, ws->y, ws->ynew, h);
             for (i = 0; i < ph->ng; i++) {
                 if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) {
                     casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], ws->gnew[i], 60);
@@ -632,7 +640,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
                 for (i = 0; i < n; i++) ws->k[12][i] = ws->k[0][i];
             } else {
                 casadi_real d = best * h;
-                if (best < 1) rk_step(ws, ph, ws->y, d, p, ws->ynew, opt, 0);
+                if (best < 1) rk_step(ws, ph, ws->y, d, ws->ynew, opt, 0);
                 if (which >= 0) {
                     /* Newton on the genuine step (as hybrid.py's _refine) until the event time is
                      * within 1e-13 of the phase time: the dense output is one order lower */
@@ -647,7 +655,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
                         delta = ws->gnew[which] / gd;
                         if (!(fabs(delta) > eps * (t + d)) || !(d - delta > 0)) break;
                         d -= delta;
-                        rk_step(ws, ph, ws->y, d, p, ws->ynew, opt, 0);
+                        rk_step(ws, ph, ws->y, d, ws->ynew, opt, 0);
                     }
                 }
                 if (var) var_step(ws, ph, d, p, ns);
@@ -664,7 +672,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
         }
         if (var) var_step(ws, ph, h, p, ns);
         if (ws->rec != NULL && ws->rec_per_step > 1) {
-            dense_prepare(ws, ph, ws->y, ws->ynew, h, p);
+            dense_prepare(ws, ph, ws->y, ws->ynew, h);
             record_inside(ws, ph, t, h, 1);
         }
         record(ws, ph, t + h, ws->ynew);
@@ -1037,6 +1045,7 @@ int dsac_rt_advance(dsac_rt_state* st, dsac_workspace* ws, casadi_real dt, int s
         casadi_real hs = h < remaining ? h : remaining, best = -1;
         int which = -1;
         if (!entered) {
+            prepare(ws, ph, st->p);
             entry_guards(ws, ph, ws->y, st->p, st->disarm, opt->strict_entry);
             for (i = 0; i < ph->ng; i++) {
                 const guard_info* G = &GUARDS[ph->guard_ids[i]];
@@ -1046,14 +1055,14 @@ int dsac_rt_advance(dsac_rt_state* st, dsac_workspace* ws, casadi_real dt, int s
                     return st->outcome;
                 }
             }
-            rhs(ws, ph, ws->y, st->p, ws->k[0]);
+            rhs(ws, ph, ws->y, ws->k[0]);
             if (!all_finite(ws->k[0], ph->nxa)) {
                 st->outcome = DSAC_INVALID_INPUT;
                 return st->outcome;
             }
             entered = 1;
         }
-        rk_step(ws, ph, ws->y, hs, st->p, ws->ynew, opt, 0);
+        rk_step(ws, ph, ws->y, hs, ws->ynew, opt, 0);
         if (!all_finite(ws->ynew, ph->nxa)) {
             st->outcome = DSAC_INTEGRATION_FAILED;
             return st->outcome;
@@ -1061,7 +1070,7 @@ int dsac_rt_advance(dsac_rt_state* st, dsac_workspace* ws, casadi_real dt, int s
         for (i = 0; i < ph->ng; i++) {
             const guard_info* G = &GUARDS[ph->guard_ids[i]];
             if (!G->section_only && crossed(ws->g[i], ws->gnew[i], G->direction)) {
-                if (best < 0) dense_prepare(ws, ph, ws->y, ws->ynew, hs, st->p);
+                if (best < 0) dense_prepare(ws, ph, ws->y, ws->ynew, hs);
                 {
                     casadi_real th = locate(ws, ph, ws->y, st->p, i, ws->g[i], ws->gnew[i], 40);
                     if (best < 0 || th < best) {
@@ -1075,7 +1084,7 @@ int dsac_rt_advance(dsac_rt_state* st, dsac_workspace* ws, casadi_real dt, int s
             const guard_info* G = &GUARDS[ph->guard_ids[which]];
             int gid = ph->guard_ids[which];
             if (st->n_events >= max_events) break;   /* out of events this call: stop before the step */
-            if (best > 0 && best < 1) rk_step(ws, ph, ws->y, best * hs, st->p, ws->ynew, opt, 0);
+            if (best > 0 && best < 1) rk_step(ws, ph, ws->y, best * hs, ws->ynew, opt, 0);
             else if (best == 0)
                 for (i = 0; i < ph->nxa; i++) ws->ynew[i] = ws->y[i];
             st->t += best * hs;

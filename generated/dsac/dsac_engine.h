@@ -21,8 +21,10 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
-#define DSAC_ENGINE_VERSION 1
+#define DSAC_ENGINE_VERSION 2
 #define DSAC_NP 11
+/* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
+#define DSAC_NPC_MAX 34
 #define DSAC_NX_MAX 7
 #define DSAC_NXA_MAX 8
 #define DSAC_NG_MAX 2
@@ -119,6 +121,8 @@ typedef struct {
     casadi_real dense[7][DSAC_NXA_MAX];
     casadi_real g[DSAC_NG_MAX], gnew[DSAC_NG_MAX], gtmp[DSAC_NG_MAX];
     casadi_real nt[2];
+    /* [p; pre(p)] of the phase being integrated: what the right-hand side and fg read */
+    casadi_real pc[DSAC_NPC_MAX];
     /* variational equations: Phi = dx/ds (nx x ns, column-major) */
     casadi_real Phi[DSAC_NX_MAX * DSAC_NS_MAX];
     casadi_real Phinew[DSAC_NX_MAX * DSAC_NS_MAX];

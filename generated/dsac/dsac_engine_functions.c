@@ -49,6 +49,8 @@ extern "C" {
 #define casadi_f24 CASADI_PREFIX(f24)
 #define casadi_f25 CASADI_PREFIX(f25)
 #define casadi_f26 CASADI_PREFIX(f26)
+#define casadi_f27 CASADI_PREFIX(f27)
+#define casadi_f28 CASADI_PREFIX(f28)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -60,6 +62,10 @@ extern "C" {
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
+#define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
+#define casadi_s15 CASADI_PREFIX(s15)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -87,250 +93,400 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {8, 1, 1};
-static const casadi_int casadi_s1[3] = {11, 1, 1};
-static const casadi_int casadi_s2[3] = {7, 1, 1};
-static const casadi_int casadi_s3[3] = {7, 7, 1};
-static const casadi_int casadi_s4[3] = {3, 3, 1};
-static const casadi_int casadi_s5[3] = {2, 1, 1};
-static const casadi_int casadi_s6[3] = {1, 7, 1};
-static const casadi_int casadi_s7[3] = {3, 1, 1};
-static const casadi_int casadi_s8[3] = {7, 3, 1};
-static const casadi_int casadi_s9[3] = {3, 7, 1};
-static const casadi_int casadi_s10[3] = {7, 2, 1};
-static const casadi_int casadi_s11[3] = {2, 7, 1};
+static const casadi_int casadi_s0[3] = {11, 1, 1};
+static const casadi_int casadi_s1[3] = {23, 1, 1};
+static const casadi_int casadi_s2[3] = {8, 1, 1};
+static const casadi_int casadi_s3[3] = {34, 1, 1};
+static const casadi_int casadi_s4[3] = {7, 1, 1};
+static const casadi_int casadi_s5[3] = {7, 7, 1};
+static const casadi_int casadi_s6[3] = {3, 3, 1};
+static const casadi_int casadi_s7[3] = {2, 1, 1};
+static const casadi_int casadi_s8[3] = {19, 1, 1};
+static const casadi_int casadi_s9[3] = {30, 1, 1};
+static const casadi_int casadi_s10[3] = {1, 7, 1};
+static const casadi_int casadi_s11[3] = {3, 1, 1};
+static const casadi_int casadi_s12[3] = {7, 3, 1};
+static const casadi_int casadi_s13[3] = {3, 7, 1};
+static const casadi_int casadi_s14[3] = {7, 2, 1};
+static const casadi_int casadi_s15[3] = {2, 7, 1};
 
-/* dsac_e_flight_f:(x[8],p[11])->(xdot[8]) */
+/* dsac_e_flight_pre:(p[11])->(c[23]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=arg[0]? arg[0][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=(a00*a01);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=(a02*a03);
+  if (res[0]!=0) res[0][1]=a04;
+  a04=arg[0]? arg[0][2] : 0;
+  a05=(a04*a03);
+  if (res[0]!=0) res[0][2]=a05;
+  a05=(a01+a03);
+  if (res[0]!=0) res[0][3]=a05;
+  a06=casadi_sq(a02);
+  a07=(a06*a03);
+  if (res[0]!=0) res[0][4]=a07;
+  a08=arg[0]? arg[0][5] : 0;
+  a09=arg[0]? arg[0][6] : 0;
+  a08=(a08+a09);
+  a10=casadi_sq(a00);
+  a10=(a10*a01);
+  a08=(a08+a10);
+  a08=(a08+a07);
+  a07=casadi_sq(a04);
+  a07=(a07*a03);
+  a08=(a08+a07);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=-2.;
+  a07=(a08*a02);
+  a07=(a07*a04);
+  a07=(a07*a03);
+  if (res[0]!=0) res[0][6]=a07;
+  a07=arg[0]? arg[0][8] : 0;
+  a00=(a00*a07);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][7]=a00;
+  a00=arg[0]? arg[0][10] : 0;
+  a09=(a00*a09);
+  a10=arg[0]? arg[0][9] : 0;
+  a11=casadi_sq(a10);
+  a09=(a09*a11);
+  if (res[0]!=0) res[0][8]=a09;
+  a09=(a02*a07);
+  a09=(a09*a03);
+  if (res[0]!=0) res[0][9]=a09;
+  a09=(a07*a04);
+  a09=(a09*a03);
+  if (res[0]!=0) res[0][10]=a09;
+  a06=(a00*a06);
+  a06=(a06*a03);
+  a06=(a06*a11);
+  if (res[0]!=0) res[0][11]=a06;
+  a06=(a00*a02);
+  a09=(a06*a04);
+  a09=(a09*a03);
+  a09=(a09*a11);
+  if (res[0]!=0) res[0][12]=a09;
+  a09=casadi_sq(a00);
+  a09=(a09*a02);
+  a12=(a09*a04);
+  a12=(a12*a03);
+  a12=(a12*a11);
+  if (res[0]!=0) res[0][13]=a12;
+  a12=2.;
+  a12=(a12*a00);
+  a12=(a12*a02);
+  a13=(a12*a04);
+  a13=(a13*a03);
+  a13=(a13*a10);
+  if (res[0]!=0) res[0][14]=a13;
+  a06=(a06*a03);
+  a06=(a06*a11);
+  if (res[0]!=0) res[0][15]=a06;
+  a09=(a09*a03);
+  a09=(a09*a11);
+  if (res[0]!=0) res[0][16]=a09;
+  a12=(a12*a03);
+  a12=(a12*a10);
+  if (res[0]!=0) res[0][17]=a12;
+  a01=(a07*a01);
+  a07=(a07*a03);
+  a01=(a01+a07);
+  if (res[0]!=0) res[0][18]=a01;
+  a08=(a08*a00);
+  a08=(a08*a02);
+  a08=(a08*a03);
+  a08=(a08*a10);
+  if (res[0]!=0) res[0][19]=a08;
+  a05=casadi_sq(a05);
+  if (res[0]!=0) res[0][20]=a05;
+  a02=(a02*a04);
+  a02=(a02*a03);
+  if (res[0]!=0) res[0][21]=a02;
+  a00=(a00*a10);
+  if (res[0]!=0) res[0][22]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_pre_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_pre_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_pre_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_pre_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_pre_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_pre_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_pre_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_pre_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_pre_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_pre_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_pre_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_pre_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_pre_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_pre_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_flight_f:(x[8],pc[34])->(xdot[8]) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  casadi_real a24, a25, a26, a27, a28, a29;
   a00=arg[0]? arg[0][3] : 0;
   if (res[0]!=0) res[0][0]=a00;
   a00=arg[0]? arg[0][4] : 0;
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0]? arg[0][5] : 0;
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1]? arg[1][3] : 0;
-  a02=arg[1]? arg[1][0] : 0;
-  a03=(a01*a02);
-  a04=arg[0]? arg[0][2] : 0;
-  a05=cos(a04);
-  a06=(a03*a05);
-  a07=arg[1]? arg[1][4] : 0;
-  a08=arg[1]? arg[1][1] : 0;
-  a09=(a07*a08);
-  a10=arg[1]? arg[1][10] : 0;
-  a11=arg[0]? arg[0][6] : 0;
-  a12=sin(a11);
-  a13=(a10*a12);
-  a14=(a04+a13);
-  a15=cos(a14);
-  a16=(a09*a15);
-  a06=(a06-a16);
-  a16=arg[1]? arg[1][2] : 0;
-  a17=(a16*a08);
-  a18=(a17*a05);
-  a06=(a06+a18);
-  a18=(a02+a08);
-  a19=(a06*a18);
-  a20=arg[1]? arg[1][5] : 0;
-  a21=arg[1]? arg[1][6] : 0;
-  a20=(a20+a21);
-  a22=casadi_sq(a01);
-  a22=(a22*a02);
-  a20=(a20+a22);
-  a22=casadi_sq(a07);
-  a23=(a22*a08);
-  a20=(a20+a23);
-  a24=casadi_sq(a16);
-  a24=(a24*a08);
-  a20=(a20+a24);
-  a24=-2.;
-  a25=(a24*a07);
-  a25=(a25*a16);
-  a25=(a25*a08);
-  a26=cos(a13);
-  a25=(a25*a26);
-  a20=(a20+a25);
-  a20=(a18*a20);
-  a04=sin(a04);
-  a25=(a03*a04);
-  a14=sin(a14);
-  a27=(a09*a14);
-  a25=(a25-a27);
-  a27=(a17*a04);
-  a25=(a25+a27);
-  a27=casadi_sq(a25);
-  a27=(a20-a27);
-  a28=(a18*a27);
-  a29=(a18*a06);
-  a30=(a06*a29);
-  a28=(a28-a30);
-  a19=(a19/a28);
-  a30=arg[1]? arg[1][8] : 0;
-  a01=(a01*a30);
-  a01=(a01*a02);
-  a01=(a01*a04);
-  a31=(a10*a21);
-  a32=arg[1]? arg[1][9] : 0;
-  a33=casadi_sq(a32);
-  a31=(a31*a33);
-  a31=(a31*a12);
-  a01=(a01-a31);
-  a34=(a07*a30);
-  a34=(a34*a08);
-  a34=(a34*a14);
-  a01=(a01-a34);
-  a35=(a30*a16);
-  a35=(a35*a08);
-  a35=(a35*a04);
-  a01=(a01+a35);
-  a22=(a10*a22);
-  a22=(a22*a08);
-  a22=(a22*a33);
-  a22=(a22*a12);
-  a01=(a01-a22);
-  a35=(a10*a07);
-  a36=(a35*a16);
-  a36=(a36*a08);
-  a36=(a36*a33);
-  a36=(a36*a12);
-  a36=(a36*a26);
-  a01=(a01+a36);
-  a36=casadi_sq(a10);
-  a36=(a36*a07);
-  a37=(a36*a16);
-  a37=(a37*a08);
-  a37=(a37*a33);
-  a13=sin(a13);
-  a37=(a37*a13);
-  a11=cos(a11);
-  a38=casadi_sq(a11);
-  a37=(a37*a38);
-  a01=(a01+a37);
-  a37=2.;
-  a37=(a37*a10);
-  a37=(a37*a07);
-  a39=(a37*a16);
-  a39=(a39*a08);
-  a39=(a39*a32);
-  a39=(a39*a00);
-  a39=(a39*a13);
-  a39=(a39*a11);
-  a01=(a01+a39);
-  a19=(a19*a01);
-  a27=(a27/a28);
-  a39=casadi_sq(a00);
-  a40=(a09*a39);
-  a41=(a40*a14);
-  a03=(a03*a39);
-  a42=(a03*a04);
-  a41=(a41-a42);
-  a17=(a17*a39);
-  a04=(a17*a04);
-  a41=(a41-a04);
-  a35=(a35*a08);
-  a35=(a35*a33);
-  a35=(a35*a12);
-  a12=(a35*a15);
-  a41=(a41+a12);
-  a36=(a36*a08);
-  a36=(a36*a33);
-  a33=(a36*a14);
-  a33=(a33*a38);
-  a41=(a41+a33);
-  a37=(a37*a08);
-  a37=(a37*a32);
-  a37=(a37*a00);
-  a37=(a37*a14);
-  a37=(a37*a11);
-  a41=(a41+a37);
-  a27=(a27*a41);
-  a37=(a06*a25);
-  a37=(a37/a28);
-  a02=(a30*a02);
-  a30=(a30*a08);
-  a02=(a02+a30);
-  a03=(a03*a05);
-  a02=(a02+a03);
-  a40=(a40*a15);
-  a02=(a02-a40);
-  a17=(a17*a05);
-  a02=(a02+a17);
-  a35=(a35*a14);
-  a02=(a02+a35);
-  a36=(a36*a38);
-  a36=(a36*a15);
-  a02=(a02-a36);
-  a24=(a24*a10);
-  a24=(a24*a07);
-  a24=(a24*a08);
-  a24=(a24*a32);
-  a24=(a24*a00);
-  a24=(a24*a11);
-  a24=(a24*a15);
-  a02=(a02+a24);
-  a37=(a37*a02);
-  a27=(a27+a37);
-  a19=(a19-a27);
-  if (res[0]!=0) res[0][3]=a19;
-  a27=(a18*a25);
-  a27=(a27/a28);
-  a37=(a27*a01);
-  a25=(a25*a06);
-  a25=(a25/a28);
-  a25=(a25*a41);
-  a06=casadi_sq(a06);
-  a20=(a20-a06);
-  a20=(a20/a28);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=arg[0]? arg[0][2] : 0;
+  a03=cos(a02);
+  a04=(a01*a03);
+  a05=arg[1]? arg[1][12] : 0;
+  a06=arg[1]? arg[1][10] : 0;
+  a07=arg[0]? arg[0][6] : 0;
+  a08=sin(a07);
+  a06=(a06*a08);
+  a09=cos(a06);
+  a10=(a03*a09);
+  a02=sin(a02);
+  a06=sin(a06);
+  a11=(a02*a06);
+  a10=(a10-a11);
+  a11=(a05*a10);
+  a04=(a04-a11);
+  a11=arg[1]? arg[1][13] : 0;
+  a12=(a11*a03);
+  a04=(a04+a12);
+  a12=arg[1]? arg[1][14] : 0;
+  a13=(a04*a12);
+  a14=arg[1]? arg[1][16] : 0;
+  a15=arg[1]? arg[1][17] : 0;
+  a15=(a15*a09);
+  a14=(a14+a15);
+  a14=(a12*a14);
+  a15=(a01*a02);
+  a16=(a02*a09);
+  a17=(a03*a06);
+  a16=(a16+a17);
+  a17=(a05*a16);
+  a15=(a15-a17);
+  a17=(a11*a02);
+  a15=(a15+a17);
+  a17=casadi_sq(a15);
+  a17=(a14-a17);
+  a18=(a12*a17);
+  a19=(a12*a04);
+  a20=(a04*a19);
+  a18=(a18-a20);
+  a13=(a13/a18);
+  a20=arg[1]? arg[1][18] : 0;
   a20=(a20*a02);
-  a25=(a25+a20);
-  a37=(a37-a25);
-  if (res[0]!=0) res[0][4]=a37;
-  a29=(a29/a28);
-  a29=(a29*a41);
-  a27=(a27*a02);
-  a29=(a29+a27);
-  a18=casadi_sq(a18);
-  a18=(a18/a28);
-  a18=(a18*a01);
-  a29=(a29-a18);
-  if (res[0]!=0) res[0][5]=a29;
-  if (res[0]!=0) res[0][6]=a32;
-  a21=(a21*a29);
-  a23=(a23*a29);
-  a21=(a21+a23);
-  a21=(a21-a31);
-  a21=(a21-a34);
-  a19=(a09*a19);
-  a19=(a19*a15);
-  a21=(a21-a19);
-  a09=(a09*a37);
-  a09=(a09*a14);
-  a21=(a21-a09);
-  a21=(a21-a22);
-  a07=(a07*a16);
-  a07=(a07*a08);
-  a29=(a07*a29);
-  a29=(a29*a26);
-  a21=(a21-a29);
-  a07=(a07*a39);
-  a07=(a07*a13);
-  a21=(a21-a07);
-  a10=(a10*a32);
-  a10=(a10*a11);
-  a21=(a21*a10);
-  if (res[0]!=0) res[0][7]=a21;
+  a21=arg[1]? arg[1][19] : 0;
+  a21=(a21*a08);
+  a20=(a20-a21);
+  a22=arg[1]? arg[1][20] : 0;
+  a22=(a22*a16);
+  a20=(a20-a22);
+  a23=arg[1]? arg[1][21] : 0;
+  a23=(a23*a02);
+  a20=(a20+a23);
+  a23=arg[1]? arg[1][22] : 0;
+  a23=(a23*a08);
+  a20=(a20-a23);
+  a24=arg[1]? arg[1][23] : 0;
+  a24=(a24*a08);
+  a24=(a24*a09);
+  a20=(a20+a24);
+  a24=arg[1]? arg[1][24] : 0;
+  a24=(a24*a06);
+  a07=cos(a07);
+  a25=casadi_sq(a07);
+  a24=(a24*a25);
+  a20=(a20+a24);
+  a24=arg[1]? arg[1][25] : 0;
+  a24=(a24*a00);
+  a24=(a24*a06);
+  a24=(a24*a07);
+  a20=(a20+a24);
+  a13=(a13*a20);
+  a17=(a17/a18);
+  a24=casadi_sq(a00);
+  a26=(a05*a24);
+  a27=(a26*a16);
+  a01=(a01*a24);
+  a28=(a01*a02);
+  a27=(a27-a28);
+  a11=(a11*a24);
+  a02=(a11*a02);
+  a27=(a27-a02);
+  a02=arg[1]? arg[1][26] : 0;
+  a02=(a02*a08);
+  a08=(a02*a10);
+  a27=(a27+a08);
+  a08=arg[1]? arg[1][27] : 0;
+  a28=(a08*a16);
+  a28=(a28*a25);
+  a27=(a27+a28);
+  a28=arg[1]? arg[1][28] : 0;
+  a28=(a28*a00);
+  a28=(a28*a16);
+  a28=(a28*a07);
+  a27=(a27+a28);
+  a17=(a17*a27);
+  a28=(a04*a15);
+  a28=(a28/a18);
+  a29=arg[1]? arg[1][29] : 0;
+  a01=(a01*a03);
+  a29=(a29+a01);
+  a26=(a26*a10);
+  a29=(a29-a26);
+  a11=(a11*a03);
+  a29=(a29+a11);
+  a02=(a02*a16);
+  a29=(a29+a02);
+  a08=(a08*a25);
+  a08=(a08*a10);
+  a29=(a29-a08);
+  a08=arg[1]? arg[1][30] : 0;
+  a08=(a08*a00);
+  a08=(a08*a07);
+  a08=(a08*a10);
+  a29=(a29+a08);
+  a28=(a28*a29);
+  a17=(a17+a28);
+  a13=(a13-a17);
+  if (res[0]!=0) res[0][3]=a13;
+  a12=(a12*a15);
+  a12=(a12/a18);
+  a17=(a12*a20);
+  a15=(a15*a04);
+  a15=(a15/a18);
+  a15=(a15*a27);
+  a04=casadi_sq(a04);
+  a14=(a14-a04);
+  a14=(a14/a18);
+  a14=(a14*a29);
+  a15=(a15+a14);
+  a17=(a17-a15);
+  if (res[0]!=0) res[0][4]=a17;
+  a19=(a19/a18);
+  a19=(a19*a27);
+  a12=(a12*a29);
+  a19=(a19+a12);
+  a12=arg[1]? arg[1][31] : 0;
+  a12=(a12/a18);
+  a12=(a12*a20);
+  a19=(a19-a12);
+  if (res[0]!=0) res[0][5]=a19;
+  a12=arg[1]? arg[1][9] : 0;
+  if (res[0]!=0) res[0][6]=a12;
+  a12=arg[1]? arg[1][6] : 0;
+  a12=(a12*a19);
+  a20=arg[1]? arg[1][15] : 0;
+  a20=(a20*a19);
+  a12=(a12+a20);
+  a12=(a12-a21);
+  a12=(a12-a22);
+  a13=(a05*a13);
+  a13=(a13*a10);
+  a12=(a12-a13);
+  a05=(a05*a17);
+  a05=(a05*a16);
+  a12=(a12-a05);
+  a12=(a12-a23);
+  a23=arg[1]? arg[1][32] : 0;
+  a19=(a23*a19);
+  a19=(a19*a09);
+  a12=(a12-a19);
+  a23=(a23*a24);
+  a23=(a23*a06);
+  a12=(a12-a23);
+  a23=arg[1]? arg[1][33] : 0;
+  a23=(a23*a07);
+  a12=(a12*a23);
+  if (res[0]!=0) res[0][7]=a12;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_f_alloc_mem(void) {
@@ -373,7 +529,7 @@ CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_f_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* dsac_e_flight_f_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -387,15 +543,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_flight_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -417,7 +573,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_f_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* dsac_e_flight_jac:(x[7],p[11])->(df_dx[7x7]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -468,8 +624,12 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=arg[1]? arg[1][1] : 0;
   a16=(a16*a17);
   a18=(a08*a14);
-  a19=(a05+a18);
-  a20=sin(a19);
+  a19=cos(a18);
+  a20=(a06*a19);
+  a05=cos(a05);
+  a18=sin(a18);
+  a21=(a05*a18);
+  a20=(a20+a21);
   a21=(a16*a20);
   a07=(a07-a21);
   a21=arg[1]? arg[1][2] : 0;
@@ -488,139 +648,138 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a26=(a26*a17);
   a26=(a26*a12);
   a27=(a26*a14);
-  a28=cos(a18);
-  a29=(a27*a28);
-  a07=(a07+a29);
-  a29=casadi_sq(a08);
-  a29=(a29*a15);
-  a30=(a29*a21);
-  a30=(a30*a17);
-  a30=(a30*a12);
-  a18=sin(a18);
-  a31=(a30*a18);
+  a28=(a27*a19);
+  a07=(a07+a28);
+  a28=casadi_sq(a08);
+  a28=(a28*a15);
+  a29=(a28*a21);
+  a29=(a29*a17);
+  a29=(a29*a12);
+  a30=(a29*a18);
   a13=cos(a13);
-  a32=casadi_sq(a13);
-  a33=(a31*a32);
-  a07=(a07+a33);
-  a33=2.;
-  a33=(a33*a08);
-  a33=(a33*a15);
-  a34=(a33*a21);
-  a34=(a34*a17);
-  a34=(a34*a11);
-  a35=arg[0]? arg[0][5] : 0;
-  a36=(a34*a35);
-  a37=(a36*a18);
-  a38=(a37*a13);
-  a07=(a07+a38);
-  a38=(a04+a17);
-  a39=(a15*a17);
-  a40=(a39*a20);
-  a41=(a01*a04);
-  a42=(a41*a06);
-  a43=(a40-a42);
-  a44=(a21*a17);
-  a45=(a44*a06);
-  a43=(a43-a45);
-  a46=(a38*a43);
-  a47=arg[1]? arg[1][5] : 0;
-  a47=(a47+a09);
+  a31=casadi_sq(a13);
+  a32=(a30*a31);
+  a07=(a07+a32);
+  a32=2.;
+  a32=(a32*a08);
+  a32=(a32*a15);
+  a33=(a32*a21);
+  a33=(a33*a17);
+  a33=(a33*a11);
+  a34=arg[0]? arg[0][5] : 0;
+  a35=(a33*a34);
+  a36=(a35*a18);
+  a37=(a36*a13);
+  a07=(a07+a37);
+  a37=(a04+a17);
+  a38=(a15*a17);
+  a39=(a38*a20);
+  a40=(a01*a04);
+  a41=(a40*a06);
+  a42=(a39-a41);
+  a43=(a21*a17);
+  a44=(a43*a06);
+  a42=(a42-a44);
+  a45=(a37*a42);
+  a46=arg[1]? arg[1][5] : 0;
+  a46=(a46+a09);
   a01=casadi_sq(a01);
   a01=(a01*a04);
-  a47=(a47+a01);
+  a46=(a46+a01);
   a23=(a23*a17);
-  a47=(a47+a23);
+  a46=(a46+a23);
   a23=casadi_sq(a21);
   a23=(a23*a17);
-  a47=(a47+a23);
+  a46=(a46+a23);
   a23=-2.;
   a01=(a23*a15);
   a01=(a01*a21);
   a01=(a01*a17);
-  a21=(a01*a28);
-  a47=(a47+a21);
-  a47=(a38*a47);
-  a42=(a42-a40);
-  a42=(a42+a45);
-  a45=casadi_sq(a42);
-  a45=(a47-a45);
-  a40=(a38*a45);
-  a05=cos(a05);
-  a21=(a41*a05);
-  a19=cos(a19);
-  a09=(a39*a19);
-  a21=(a21-a09);
-  a09=(a44*a05);
-  a21=(a21+a09);
-  a09=(a38*a21);
-  a48=(a21*a09);
-  a40=(a40-a48);
-  a48=(a46/a40);
-  a49=(a21*a38);
-  a49=(a49/a40);
-  a50=(a49/a40);
-  a51=(a42+a42);
+  a21=(a01*a19);
+  a46=(a46+a21);
+  a46=(a37*a46);
+  a41=(a41-a39);
+  a41=(a41+a44);
+  a44=casadi_sq(a41);
+  a44=(a46-a44);
+  a39=(a37*a44);
+  a21=(a40*a05);
+  a09=(a05*a19);
+  a47=(a06*a18);
+  a09=(a09-a47);
+  a47=(a38*a09);
+  a21=(a21-a47);
+  a47=(a43*a05);
+  a21=(a21+a47);
+  a47=(a37*a21);
+  a48=(a21*a47);
+  a39=(a39-a48);
+  a48=(a45/a39);
+  a49=(a21*a37);
+  a49=(a49/a39);
+  a50=(a49/a39);
+  a51=(a41+a41);
   a52=(a51*a21);
-  a53=(a38*a52);
-  a54=(a09*a43);
-  a46=(a21*a46);
-  a54=(a54+a46);
+  a53=(a37*a52);
+  a54=(a47*a42);
+  a45=(a21*a45);
+  a54=(a54+a45);
   a53=(a53+a54);
   a54=(a50*a53);
   a54=(a48+a54);
   a54=(a07*a54);
   a03=(a03*a05);
-  a46=(a16*a19);
-  a03=(a03-a46);
+  a45=(a16*a09);
+  a03=(a03-a45);
   a22=(a22*a05);
   a03=(a03+a22);
   a22=(a49*a03);
   a54=(a54+a22);
-  a22=casadi_sq(a35);
-  a46=(a39*a22);
-  a55=(a46*a20);
-  a56=(a41*a22);
+  a22=casadi_sq(a34);
+  a45=(a38*a22);
+  a55=(a45*a20);
+  a56=(a40*a22);
   a57=(a56*a06);
   a55=(a55-a57);
-  a22=(a44*a22);
+  a22=(a43*a22);
   a57=(a22*a06);
   a55=(a55-a57);
   a25=(a25*a17);
   a25=(a25*a12);
   a57=(a25*a14);
-  a58=(a57*a19);
+  a58=(a57*a09);
   a55=(a55+a58);
-  a29=(a29*a17);
-  a29=(a29*a12);
-  a12=(a29*a20);
-  a58=(a12*a32);
+  a28=(a28*a17);
+  a28=(a28*a12);
+  a12=(a28*a20);
+  a58=(a12*a31);
   a58=(a55+a58);
-  a33=(a33*a17);
-  a33=(a33*a11);
-  a59=(a33*a35);
+  a32=(a32*a17);
+  a32=(a32*a11);
+  a59=(a32*a34);
   a60=(a59*a20);
   a61=(a60*a13);
   a58=(a58+a61);
-  a45=(a45/a40);
-  a61=(a45/a40);
+  a44=(a44/a39);
+  a61=(a44/a39);
   a62=(a61*a53);
-  a52=(a52/a40);
+  a52=(a52/a39);
   a62=(a62-a52);
   a62=(a58*a62);
-  a52=(a46*a19);
+  a52=(a45*a09);
   a56=(a56*a05);
   a63=(a52-a56);
   a22=(a22*a05);
   a63=(a63-a22);
   a64=(a57*a20);
   a63=(a63-a64);
-  a65=(a29*a19);
-  a65=(a32*a65);
+  a65=(a28*a09);
+  a65=(a31*a65);
   a63=(a63+a65);
-  a65=(a59*a19);
+  a65=(a59*a09);
   a65=(a13*a65);
   a63=(a63+a65);
-  a65=(a45*a63);
+  a65=(a44*a63);
   a62=(a62+a65);
   a04=(a02*a04);
   a02=(a02*a17);
@@ -629,24 +788,24 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04-a52);
   a04=(a04+a22);
   a04=(a04+a64);
-  a64=(a29*a32);
-  a22=(a64*a19);
+  a64=(a28*a31);
+  a22=(a64*a09);
   a04=(a04-a22);
   a23=(a23*a08);
   a23=(a23*a15);
   a23=(a23*a17);
   a23=(a23*a11);
-  a11=(a23*a35);
+  a11=(a23*a34);
   a17=(a11*a13);
-  a15=(a17*a19);
+  a15=(a17*a09);
   a04=(a04+a15);
-  a15=(a42*a43);
+  a15=(a41*a42);
   a22=casadi_sq(a21);
   a52=(a15+a22);
-  a52=(a52/a40);
-  a56=(a21*a42);
-  a56=(a56/a40);
-  a02=(a56/a40);
+  a52=(a52/a39);
+  a56=(a21*a41);
+  a56=(a56/a39);
+  a02=(a56/a39);
   a65=(a02*a53);
   a52=(a52+a65);
   a52=(a04*a52);
@@ -659,40 +818,40 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a62=(a62+a52);
   a54=(a54-a62);
   if (res[0]!=0) res[0][17]=a54;
-  a54=(a09/a40);
-  a62=(a38*a42);
-  a62=(a62/a40);
-  a52=(a62/a40);
+  a54=(a47/a39);
+  a62=(a37*a41);
+  a62=(a62/a39);
+  a52=(a62/a39);
   a65=(a52*a53);
   a65=(a54+a65);
   a66=(a07*a65);
   a67=(a62*a03);
   a66=(a66+a67);
   a15=(a22+a15);
-  a15=(a15/a40);
-  a67=(a42*a21);
-  a67=(a67/a40);
-  a68=(a67/a40);
+  a15=(a15/a39);
+  a67=(a41*a21);
+  a67=(a67/a39);
+  a68=(a67/a39);
   a69=(a68*a53);
   a15=(a15+a69);
   a15=(a58*a15);
   a69=(a67*a63);
   a15=(a15+a69);
-  a47=(a47-a22);
-  a47=(a47/a40);
-  a22=(a47/a40);
+  a46=(a46-a22);
+  a46=(a46/a39);
+  a22=(a46/a39);
   a69=(a22*a53);
   a70=(a21+a21);
-  a43=(a70*a43);
-  a43=(a43/a40);
-  a69=(a69-a43);
+  a42=(a70*a42);
+  a42=(a42/a39);
+  a69=(a69-a42);
   a69=(a04*a69);
-  a43=(a47*a55);
-  a69=(a69+a43);
+  a42=(a46*a55);
+  a69=(a69+a42);
   a15=(a15+a69);
   a66=(a66-a15);
   if (res[0]!=0) res[0][18]=a66;
-  a66=(a54/a40);
+  a66=(a54/a39);
   a15=(a66*a53);
   a48=(a48+a15);
   a48=(a58*a48);
@@ -702,9 +861,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a55=(a62*a55);
   a65=(a65+a55);
   a48=(a48+a65);
-  a65=casadi_sq(a38);
-  a65=(a65/a40);
-  a55=(a65/a40);
+  a65=casadi_sq(a37);
+  a65=(a65/a39);
+  a55=(a65/a39);
   a53=(a55*a53);
   a53=(a07*a53);
   a03=(a65*a03);
@@ -730,45 +889,45 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][35]=a00;
   if (res[0]!=0) res[0][36]=a00;
   if (res[0]!=0) res[0][37]=a48;
-  a34=(a18*a34);
-  a34=(a13*a34);
-  a48=(a49*a34);
-  a35=(a35+a35);
-  a53=(a39*a35);
-  a03=(a20*a53);
-  a41=(a41*a35);
-  a63=(a06*a41);
-  a03=(a03-a63);
-  a44=(a44*a35);
-  a06=(a06*a44);
-  a03=(a03-a06);
-  a33=(a20*a33);
+  a33=(a18*a33);
   a33=(a13*a33);
-  a03=(a03+a33);
-  a33=(a45*a03);
-  a41=(a05*a41);
-  a53=(a19*a53);
-  a41=(a41-a53);
-  a05=(a05*a44);
-  a41=(a41+a05);
+  a48=(a49*a33);
+  a34=(a34+a34);
+  a53=(a38*a34);
+  a03=(a20*a53);
+  a40=(a40*a34);
+  a63=(a06*a40);
+  a03=(a03-a63);
+  a43=(a43*a34);
+  a06=(a06*a43);
+  a03=(a03-a06);
+  a32=(a20*a32);
+  a32=(a13*a32);
+  a03=(a03+a32);
+  a32=(a44*a03);
+  a40=(a05*a40);
+  a53=(a09*a53);
+  a40=(a40-a53);
+  a05=(a05*a43);
+  a40=(a40+a05);
   a23=(a13*a23);
-  a23=(a19*a23);
-  a41=(a41+a23);
-  a23=(a56*a41);
-  a33=(a33+a23);
-  a48=(a48-a33);
+  a23=(a09*a23);
+  a40=(a40+a23);
+  a23=(a56*a40);
+  a32=(a32+a23);
+  a48=(a48-a32);
   if (res[0]!=0) res[0][38]=a48;
-  a48=(a62*a34);
-  a33=(a67*a03);
-  a23=(a47*a41);
-  a33=(a33+a23);
-  a48=(a48-a33);
+  a48=(a62*a33);
+  a32=(a67*a03);
+  a23=(a46*a40);
+  a32=(a32+a23);
+  a48=(a48-a32);
   if (res[0]!=0) res[0][39]=a48;
   a03=(a54*a03);
-  a41=(a62*a41);
-  a03=(a03+a41);
-  a34=(a65*a34);
-  a03=(a03-a34);
+  a40=(a62*a40);
+  a03=(a03+a40);
+  a33=(a65*a33);
+  a03=(a03-a33);
   if (res[0]!=0) res[0][40]=a03;
   if (res[0]!=0) res[0][41]=a00;
   if (res[0]!=0) res[0][42]=a00;
@@ -776,128 +935,128 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][44]=a00;
   a08=(a08*a13);
   a03=(a20*a08);
-  a34=(a39*a03);
-  a41=(a38*a34);
-  a48=(a41/a40);
-  a33=(a19*a08);
-  a39=(a39*a33);
-  a51=(a51*a39);
+  a33=(a38*a03);
+  a40=(a37*a33);
+  a48=(a40/a39);
+  a32=(a09*a08);
+  a38=(a38*a32);
+  a51=(a51*a38);
   a18=(a18*a08);
   a01=(a01*a18);
-  a01=(a38*a01);
+  a01=(a37*a01);
   a51=(a51-a01);
-  a23=(a38*a51);
-  a09=(a09*a34);
-  a41=(a21*a41);
-  a09=(a09+a41);
-  a23=(a23-a09);
+  a23=(a37*a51);
+  a47=(a47*a33);
+  a40=(a21*a40);
+  a47=(a47+a40);
+  a23=(a23-a47);
   a50=(a50*a23);
   a50=(a48-a50);
   a50=(a07*a50);
   a26=(a26*a13);
-  a26=(a28*a26);
+  a26=(a19*a26);
   a27=(a27*a18);
   a26=(a26-a27);
   a10=(a10*a13);
-  a16=(a16*a33);
+  a16=(a16*a32);
   a10=(a10+a16);
   a24=(a24*a13);
   a10=(a10+a24);
   a26=(a26-a10);
-  a28=(a28*a08);
-  a30=(a30*a28);
-  a30=(a32*a30);
+  a19=(a19*a08);
+  a29=(a29*a19);
+  a29=(a31*a29);
   a08=(a13+a13);
   a08=(a08*a14);
-  a31=(a31*a08);
-  a30=(a30-a31);
-  a26=(a26+a30);
-  a36=(a36*a28);
-  a36=(a13*a36);
-  a37=(a37*a14);
-  a36=(a36-a37);
-  a26=(a26+a36);
+  a30=(a30*a08);
+  a29=(a29-a30);
+  a26=(a26+a29);
+  a35=(a35*a19);
+  a35=(a13*a35);
+  a36=(a36*a14);
+  a35=(a35-a36);
+  a26=(a26+a35);
   a49=(a49*a26);
   a50=(a50+a49);
-  a51=(a51/a40);
+  a51=(a51/a39);
   a61=(a61*a23);
   a51=(a51-a61);
   a51=(a58*a51);
-  a61=(a46*a33);
+  a61=(a45*a32);
   a25=(a25*a13);
-  a49=(a19*a25);
-  a36=(a57*a03);
-  a49=(a49-a36);
+  a49=(a09*a25);
+  a35=(a57*a03);
+  a49=(a49-a35);
   a61=(a61+a49);
-  a49=(a29*a33);
-  a32=(a32*a49);
+  a49=(a28*a32);
+  a31=(a31*a49);
   a12=(a12*a08);
-  a32=(a32-a12);
-  a61=(a61+a32);
-  a59=(a59*a33);
+  a31=(a31-a12);
+  a61=(a61+a31);
+  a59=(a59*a32);
   a13=(a13*a59);
   a60=(a60*a14);
   a13=(a13-a60);
   a61=(a61+a13);
-  a45=(a45*a61);
-  a51=(a51+a45);
-  a42=(a42*a34);
-  a21=(a21*a39);
-  a42=(a42-a21);
-  a42=(a42/a40);
+  a44=(a44*a61);
+  a51=(a51+a44);
+  a41=(a41*a33);
+  a21=(a21*a38);
+  a41=(a41-a21);
+  a41=(a41/a39);
   a02=(a02*a23);
-  a02=(a42-a02);
+  a02=(a41-a02);
   a02=(a04*a02);
-  a46=(a46*a03);
+  a45=(a45*a03);
   a20=(a20*a25);
-  a57=(a57*a33);
+  a57=(a57*a32);
   a20=(a20+a57);
-  a46=(a46+a20);
-  a29=(a29*a08);
-  a29=(a19*a29);
+  a45=(a45+a20);
+  a28=(a28*a08);
+  a28=(a09*a28);
   a64=(a64*a03);
-  a29=(a29+a64);
-  a46=(a46+a29);
+  a28=(a28+a64);
+  a45=(a45+a28);
   a11=(a11*a14);
-  a19=(a19*a11);
+  a09=(a09*a11);
   a17=(a17*a03);
-  a19=(a19+a17);
-  a46=(a46-a19);
-  a56=(a56*a46);
+  a09=(a09+a17);
+  a45=(a45-a09);
+  a56=(a56*a45);
   a02=(a02+a56);
   a51=(a51+a02);
   a50=(a50-a51);
   if (res[0]!=0) res[0][45]=a50;
   a50=(a62*a26);
-  a38=(a38*a39);
-  a38=(a38/a40);
+  a37=(a37*a38);
+  a37=(a37/a39);
   a52=(a52*a23);
-  a38=(a38+a52);
-  a52=(a07*a38);
+  a37=(a37+a52);
+  a52=(a07*a37);
   a50=(a50-a52);
   a68=(a68*a23);
-  a42=(a42-a68);
-  a42=(a58*a42);
+  a41=(a41-a68);
+  a41=(a58*a41);
   a67=(a67*a61);
-  a42=(a42+a67);
-  a47=(a47*a46);
-  a70=(a70*a34);
+  a41=(a41+a67);
+  a46=(a46*a45);
+  a70=(a70*a33);
   a01=(a01+a70);
-  a01=(a01/a40);
+  a01=(a01/a39);
   a22=(a22*a23);
   a01=(a01+a22);
   a01=(a04*a01);
-  a47=(a47-a01);
-  a42=(a42+a47);
-  a50=(a50-a42);
+  a46=(a46-a01);
+  a41=(a41+a46);
+  a50=(a50-a41);
   if (res[0]!=0) res[0][46]=a50;
   a66=(a66*a23);
   a48=(a48-a66);
   a58=(a58*a48);
   a54=(a54*a61);
   a58=(a58+a54);
-  a62=(a62*a46);
-  a04=(a04*a38);
+  a62=(a62*a45);
+  a04=(a04*a37);
   a62=(a62-a04);
   a58=(a58+a62);
   a65=(a65*a26);
@@ -911,7 +1070,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_jac_alloc_mem(void) {
@@ -968,15 +1127,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_flight_jac_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -998,12 +1157,12 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_jac_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dsac_e_flight_mass:(x[7],p[11])->(M[3x3]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14;
+  casadi_real a12, a13, a14, a15;
   a00=arg[1]? arg[1][0] : 0;
   a01=arg[1]? arg[1][1] : 0;
   a02=(a00+a01);
@@ -1021,21 +1180,26 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=arg[0]? arg[0][6] : 0;
   a12=sin(a12);
   a11=(a11*a12);
-  a12=(a06+a11);
-  a13=cos(a12);
+  a12=cos(a11);
+  a13=(a07*a12);
+  a06=sin(a06);
+  a11=sin(a11);
+  a14=(a06*a11);
+  a13=(a13-a14);
   a13=(a10*a13);
   a08=(a08-a13);
   a13=arg[1]? arg[1][2] : 0;
   a14=(a13*a01);
-  a07=(a14*a07);
-  a08=(a08+a07);
+  a15=(a14*a07);
+  a08=(a08+a15);
   if (res[0]!=0) res[0][2]=a08;
   if (res[0]!=0) res[0][3]=a03;
   if (res[0]!=0) res[0][4]=a02;
-  a06=sin(a06);
   a05=(a05*a06);
-  a12=sin(a12);
-  a10=(a10*a12);
+  a02=(a06*a12);
+  a07=(a07*a11);
+  a02=(a02+a07);
+  a10=(a10*a02);
   a05=(a05-a10);
   a14=(a14*a06);
   a05=(a05+a14);
@@ -1058,15 +1222,14 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04*a09);
   a04=(a04*a13);
   a04=(a04*a01);
-  a11=cos(a11);
-  a04=(a04*a11);
+  a04=(a04*a12);
   a05=(a05+a04);
   if (res[0]!=0) res[0][8]=a05;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_mass_alloc_mem(void) {
@@ -1123,15 +1286,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_flight_mass_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_mass_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_mass_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1153,7 +1316,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_mass_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dsac_e_flight_guards:(x[7],p[11])->(g[2]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1169,7 +1332,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_guards_alloc_mem(void) {
@@ -1226,15 +1389,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_flight_guards_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1255,244 +1418,200 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_flight_fg:(x[8],p[11])->(xdot[8],g[2]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_flight_fg:(x[8],pc[34])->(xdot[8],g[2]) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  casadi_real a24, a25, a26, a27, a28, a29;
   a00=arg[0]? arg[0][3] : 0;
   if (res[0]!=0) res[0][0]=a00;
   a00=arg[0]? arg[0][4] : 0;
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0]? arg[0][5] : 0;
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1]? arg[1][3] : 0;
-  a02=arg[1]? arg[1][0] : 0;
-  a03=(a01*a02);
-  a04=arg[0]? arg[0][2] : 0;
-  a05=cos(a04);
-  a06=(a03*a05);
-  a07=arg[1]? arg[1][4] : 0;
-  a08=arg[1]? arg[1][1] : 0;
-  a09=(a07*a08);
-  a10=arg[1]? arg[1][10] : 0;
-  a11=arg[0]? arg[0][6] : 0;
-  a12=sin(a11);
-  a13=(a10*a12);
-  a14=(a04+a13);
-  a15=cos(a14);
-  a16=(a09*a15);
-  a06=(a06-a16);
-  a16=arg[1]? arg[1][2] : 0;
-  a17=(a16*a08);
-  a18=(a17*a05);
-  a06=(a06+a18);
-  a18=(a02+a08);
-  a19=(a06*a18);
-  a20=arg[1]? arg[1][5] : 0;
-  a21=arg[1]? arg[1][6] : 0;
-  a20=(a20+a21);
-  a22=casadi_sq(a01);
-  a22=(a22*a02);
-  a20=(a20+a22);
-  a22=casadi_sq(a07);
-  a23=(a22*a08);
-  a20=(a20+a23);
-  a24=casadi_sq(a16);
-  a24=(a24*a08);
-  a20=(a20+a24);
-  a24=-2.;
-  a25=(a24*a07);
-  a25=(a25*a16);
-  a25=(a25*a08);
-  a26=cos(a13);
-  a25=(a25*a26);
-  a20=(a20+a25);
-  a20=(a18*a20);
-  a04=sin(a04);
-  a25=(a03*a04);
-  a14=sin(a14);
-  a27=(a09*a14);
-  a25=(a25-a27);
-  a27=(a17*a04);
-  a25=(a25+a27);
-  a27=casadi_sq(a25);
-  a27=(a20-a27);
-  a28=(a18*a27);
-  a29=(a18*a06);
-  a30=(a06*a29);
-  a28=(a28-a30);
-  a19=(a19/a28);
-  a30=arg[1]? arg[1][8] : 0;
-  a01=(a01*a30);
-  a01=(a01*a02);
-  a01=(a01*a04);
-  a31=(a10*a21);
-  a32=arg[1]? arg[1][9] : 0;
-  a33=casadi_sq(a32);
-  a31=(a31*a33);
-  a31=(a31*a12);
-  a01=(a01-a31);
-  a34=(a07*a30);
-  a34=(a34*a08);
-  a34=(a34*a14);
-  a01=(a01-a34);
-  a35=(a30*a16);
-  a35=(a35*a08);
-  a35=(a35*a04);
-  a01=(a01+a35);
-  a22=(a10*a22);
-  a22=(a22*a08);
-  a22=(a22*a33);
-  a22=(a22*a12);
-  a01=(a01-a22);
-  a35=(a10*a07);
-  a36=(a35*a16);
-  a36=(a36*a08);
-  a36=(a36*a33);
-  a36=(a36*a12);
-  a36=(a36*a26);
-  a01=(a01+a36);
-  a36=casadi_sq(a10);
-  a36=(a36*a07);
-  a37=(a36*a16);
-  a37=(a37*a08);
-  a37=(a37*a33);
-  a13=sin(a13);
-  a37=(a37*a13);
-  a11=cos(a11);
-  a38=casadi_sq(a11);
-  a37=(a37*a38);
-  a01=(a01+a37);
-  a37=2.;
-  a37=(a37*a10);
-  a37=(a37*a07);
-  a39=(a37*a16);
-  a39=(a39*a08);
-  a39=(a39*a32);
-  a39=(a39*a00);
-  a39=(a39*a13);
-  a39=(a39*a11);
-  a01=(a01+a39);
-  a19=(a19*a01);
-  a27=(a27/a28);
-  a39=casadi_sq(a00);
-  a40=(a09*a39);
-  a41=(a40*a14);
-  a03=(a03*a39);
-  a42=(a03*a04);
-  a41=(a41-a42);
-  a17=(a17*a39);
-  a04=(a17*a04);
-  a41=(a41-a04);
-  a35=(a35*a08);
-  a35=(a35*a33);
-  a35=(a35*a12);
-  a12=(a35*a15);
-  a41=(a41+a12);
-  a36=(a36*a08);
-  a36=(a36*a33);
-  a33=(a36*a14);
-  a33=(a33*a38);
-  a41=(a41+a33);
-  a37=(a37*a08);
-  a37=(a37*a32);
-  a37=(a37*a00);
-  a37=(a37*a14);
-  a37=(a37*a11);
-  a41=(a41+a37);
-  a27=(a27*a41);
-  a37=(a06*a25);
-  a37=(a37/a28);
-  a02=(a30*a02);
-  a30=(a30*a08);
-  a02=(a02+a30);
-  a03=(a03*a05);
-  a02=(a02+a03);
-  a40=(a40*a15);
-  a02=(a02-a40);
-  a17=(a17*a05);
-  a02=(a02+a17);
-  a35=(a35*a14);
-  a02=(a02+a35);
-  a36=(a36*a38);
-  a36=(a36*a15);
-  a02=(a02-a36);
-  a24=(a24*a10);
-  a24=(a24*a07);
-  a24=(a24*a08);
-  a24=(a24*a32);
-  a24=(a24*a00);
-  a24=(a24*a11);
-  a24=(a24*a15);
-  a02=(a02+a24);
-  a37=(a37*a02);
-  a27=(a27+a37);
-  a19=(a19-a27);
-  if (res[0]!=0) res[0][3]=a19;
-  a27=(a18*a25);
-  a27=(a27/a28);
-  a37=(a27*a01);
-  a25=(a25*a06);
-  a25=(a25/a28);
-  a25=(a25*a41);
-  a06=casadi_sq(a06);
-  a20=(a20-a06);
-  a20=(a20/a28);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=arg[0]? arg[0][2] : 0;
+  a03=cos(a02);
+  a04=(a01*a03);
+  a05=arg[1]? arg[1][12] : 0;
+  a06=arg[1]? arg[1][10] : 0;
+  a07=arg[0]? arg[0][6] : 0;
+  a08=sin(a07);
+  a06=(a06*a08);
+  a09=cos(a06);
+  a10=(a03*a09);
+  a02=sin(a02);
+  a06=sin(a06);
+  a11=(a02*a06);
+  a10=(a10-a11);
+  a11=(a05*a10);
+  a04=(a04-a11);
+  a11=arg[1]? arg[1][13] : 0;
+  a12=(a11*a03);
+  a04=(a04+a12);
+  a12=arg[1]? arg[1][14] : 0;
+  a13=(a04*a12);
+  a14=arg[1]? arg[1][16] : 0;
+  a15=arg[1]? arg[1][17] : 0;
+  a15=(a15*a09);
+  a14=(a14+a15);
+  a14=(a12*a14);
+  a15=(a01*a02);
+  a16=(a02*a09);
+  a17=(a03*a06);
+  a16=(a16+a17);
+  a17=(a05*a16);
+  a15=(a15-a17);
+  a17=(a11*a02);
+  a15=(a15+a17);
+  a17=casadi_sq(a15);
+  a17=(a14-a17);
+  a18=(a12*a17);
+  a19=(a12*a04);
+  a20=(a04*a19);
+  a18=(a18-a20);
+  a13=(a13/a18);
+  a20=arg[1]? arg[1][18] : 0;
   a20=(a20*a02);
-  a25=(a25+a20);
-  a37=(a37-a25);
-  if (res[0]!=0) res[0][4]=a37;
-  a29=(a29/a28);
-  a29=(a29*a41);
-  a27=(a27*a02);
-  a29=(a29+a27);
-  a18=casadi_sq(a18);
-  a18=(a18/a28);
-  a18=(a18*a01);
-  a29=(a29-a18);
-  if (res[0]!=0) res[0][5]=a29;
-  if (res[0]!=0) res[0][6]=a32;
-  a21=(a21*a29);
-  a23=(a23*a29);
-  a21=(a21+a23);
-  a21=(a21-a31);
-  a21=(a21-a34);
-  a19=(a09*a19);
-  a19=(a19*a15);
-  a21=(a21-a19);
-  a09=(a09*a37);
-  a09=(a09*a14);
-  a21=(a21-a09);
-  a21=(a21-a22);
-  a07=(a07*a16);
-  a07=(a07*a08);
-  a29=(a07*a29);
-  a29=(a29*a26);
-  a21=(a21-a29);
-  a07=(a07*a39);
-  a07=(a07*a13);
-  a21=(a21-a07);
-  a10=(a10*a32);
-  a10=(a10*a11);
-  a21=(a21*a10);
-  if (res[0]!=0) res[0][7]=a21;
-  a21=arg[1]? arg[1][7] : 0;
-  a10=arg[0]? arg[0][0] : 0;
-  a11=(a21+a10);
-  a11=(-a11);
-  if (res[1]!=0) res[1][0]=a11;
-  a10=(a10-a21);
-  if (res[1]!=0) res[1][1]=a10;
+  a21=arg[1]? arg[1][19] : 0;
+  a21=(a21*a08);
+  a20=(a20-a21);
+  a22=arg[1]? arg[1][20] : 0;
+  a22=(a22*a16);
+  a20=(a20-a22);
+  a23=arg[1]? arg[1][21] : 0;
+  a23=(a23*a02);
+  a20=(a20+a23);
+  a23=arg[1]? arg[1][22] : 0;
+  a23=(a23*a08);
+  a20=(a20-a23);
+  a24=arg[1]? arg[1][23] : 0;
+  a24=(a24*a08);
+  a24=(a24*a09);
+  a20=(a20+a24);
+  a24=arg[1]? arg[1][24] : 0;
+  a24=(a24*a06);
+  a07=cos(a07);
+  a25=casadi_sq(a07);
+  a24=(a24*a25);
+  a20=(a20+a24);
+  a24=arg[1]? arg[1][25] : 0;
+  a24=(a24*a00);
+  a24=(a24*a06);
+  a24=(a24*a07);
+  a20=(a20+a24);
+  a13=(a13*a20);
+  a17=(a17/a18);
+  a24=casadi_sq(a00);
+  a26=(a05*a24);
+  a27=(a26*a16);
+  a01=(a01*a24);
+  a28=(a01*a02);
+  a27=(a27-a28);
+  a11=(a11*a24);
+  a02=(a11*a02);
+  a27=(a27-a02);
+  a02=arg[1]? arg[1][26] : 0;
+  a02=(a02*a08);
+  a08=(a02*a10);
+  a27=(a27+a08);
+  a08=arg[1]? arg[1][27] : 0;
+  a28=(a08*a16);
+  a28=(a28*a25);
+  a27=(a27+a28);
+  a28=arg[1]? arg[1][28] : 0;
+  a28=(a28*a00);
+  a28=(a28*a16);
+  a28=(a28*a07);
+  a27=(a27+a28);
+  a17=(a17*a27);
+  a28=(a04*a15);
+  a28=(a28/a18);
+  a29=arg[1]? arg[1][29] : 0;
+  a01=(a01*a03);
+  a29=(a29+a01);
+  a26=(a26*a10);
+  a29=(a29-a26);
+  a11=(a11*a03);
+  a29=(a29+a11);
+  a02=(a02*a16);
+  a29=(a29+a02);
+  a08=(a08*a25);
+  a08=(a08*a10);
+  a29=(a29-a08);
+  a08=arg[1]? arg[1][30] : 0;
+  a08=(a08*a00);
+  a08=(a08*a07);
+  a08=(a08*a10);
+  a29=(a29+a08);
+  a28=(a28*a29);
+  a17=(a17+a28);
+  a13=(a13-a17);
+  if (res[0]!=0) res[0][3]=a13;
+  a12=(a12*a15);
+  a12=(a12/a18);
+  a17=(a12*a20);
+  a15=(a15*a04);
+  a15=(a15/a18);
+  a15=(a15*a27);
+  a04=casadi_sq(a04);
+  a14=(a14-a04);
+  a14=(a14/a18);
+  a14=(a14*a29);
+  a15=(a15+a14);
+  a17=(a17-a15);
+  if (res[0]!=0) res[0][4]=a17;
+  a19=(a19/a18);
+  a19=(a19*a27);
+  a12=(a12*a29);
+  a19=(a19+a12);
+  a12=arg[1]? arg[1][31] : 0;
+  a12=(a12/a18);
+  a12=(a12*a20);
+  a19=(a19-a12);
+  if (res[0]!=0) res[0][5]=a19;
+  a12=arg[1]? arg[1][9] : 0;
+  if (res[0]!=0) res[0][6]=a12;
+  a12=arg[1]? arg[1][6] : 0;
+  a12=(a12*a19);
+  a20=arg[1]? arg[1][15] : 0;
+  a20=(a20*a19);
+  a12=(a12+a20);
+  a12=(a12-a21);
+  a12=(a12-a22);
+  a13=(a05*a13);
+  a13=(a13*a10);
+  a12=(a12-a13);
+  a05=(a05*a17);
+  a05=(a05*a16);
+  a12=(a12-a05);
+  a12=(a12-a23);
+  a23=arg[1]? arg[1][32] : 0;
+  a19=(a23*a19);
+  a19=(a19*a09);
+  a12=(a12-a19);
+  a23=(a23*a24);
+  a23=(a23*a06);
+  a12=(a12-a23);
+  a23=arg[1]? arg[1][33] : 0;
+  a23=(a23*a07);
+  a12=(a12*a23);
+  if (res[0]!=0) res[0][7]=a12;
+  a12=arg[1]? arg[1][7] : 0;
+  a23=arg[0]? arg[0][0] : 0;
+  a07=(a12+a23);
+  a07=(-a07);
+  if (res[1]!=0) res[1][0]=a07;
+  a23=(a23-a12);
+  if (res[1]!=0) res[1][1]=a23;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_alloc_mem(void) {
@@ -1535,7 +1654,7 @@ CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_fg_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* dsac_e_flight_fg_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -1550,16 +1669,16 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_flight_fg_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 0: return casadi_s2;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -1581,7 +1700,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* dsac_e_flight_times:(p[11])->(ts_tmax[2]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1596,7 +1715,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_times_alloc_mem(void) {
@@ -1652,14 +1771,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_flight_times_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_times_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1680,13 +1799,189 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_times_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_stance_f:(x[8],p[11])->(xdot[8]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_stance_pre:(p[11])->(c[19]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18;
+  casadi_real a12, a13;
+  a00=arg[0]? arg[0][3] : 0;
+  a01=arg[0]? arg[0][8] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][0] : 0;
+  a02=(a02*a03);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[0]? arg[0][10] : 0;
+  a04=arg[0]? arg[0][6] : 0;
+  a05=(a02*a04);
+  a06=arg[0]? arg[0][9] : 0;
+  a07=casadi_sq(a06);
+  a05=(a05*a07);
+  if (res[0]!=0) res[0][1]=a05;
+  a05=arg[0]? arg[0][4] : 0;
+  a08=(a05*a01);
+  a09=arg[0]? arg[0][1] : 0;
+  a08=(a08*a09);
+  if (res[0]!=0) res[0][2]=a08;
+  a08=arg[0]? arg[0][2] : 0;
+  a01=(a01*a08);
+  a01=(a01*a09);
+  if (res[0]!=0) res[0][3]=a01;
+  a01=casadi_sq(a05);
+  a10=(a02*a01);
+  a10=(a10*a09);
+  a10=(a10*a07);
+  if (res[0]!=0) res[0][4]=a10;
+  a10=(a02*a05);
+  a11=(a10*a08);
+  a11=(a11*a09);
+  a11=(a11*a07);
+  if (res[0]!=0) res[0][5]=a11;
+  a11=casadi_sq(a02);
+  a11=(a11*a05);
+  a12=(a11*a08);
+  a12=(a12*a09);
+  a12=(a12*a07);
+  if (res[0]!=0) res[0][6]=a12;
+  a12=2.;
+  a12=(a12*a02);
+  a12=(a12*a05);
+  a13=(a12*a08);
+  a13=(a13*a09);
+  a13=(a13*a06);
+  if (res[0]!=0) res[0][7]=a13;
+  a01=(a01*a09);
+  if (res[0]!=0) res[0][8]=a01;
+  a13=arg[0]? arg[0][5] : 0;
+  a13=(a13+a04);
+  a04=casadi_sq(a00);
+  a04=(a04*a03);
+  a13=(a13+a04);
+  a13=(a13+a01);
+  a01=casadi_sq(a08);
+  a01=(a01*a09);
+  a13=(a13+a01);
+  if (res[0]!=0) res[0][9]=a13;
+  a13=-2.;
+  a13=(a13*a05);
+  a13=(a13*a08);
+  a13=(a13*a09);
+  if (res[0]!=0) res[0][10]=a13;
+  a13=(a05*a08);
+  a13=(a13*a09);
+  if (res[0]!=0) res[0][11]=a13;
+  a02=(a02*a06);
+  if (res[0]!=0) res[0][12]=a02;
+  a00=(a00*a03);
+  if (res[0]!=0) res[0][13]=a00;
+  a05=(a05*a09);
+  if (res[0]!=0) res[0][14]=a05;
+  a08=(a08*a09);
+  if (res[0]!=0) res[0][15]=a08;
+  a10=(a10*a09);
+  a10=(a10*a07);
+  if (res[0]!=0) res[0][16]=a10;
+  a11=(a11*a09);
+  a11=(a11*a07);
+  if (res[0]!=0) res[0][17]=a11;
+  a12=(a12*a09);
+  a12=(a12*a06);
+  if (res[0]!=0) res[0][18]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_pre_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_pre_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_pre_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_pre_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_pre_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_pre_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_pre_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_pre_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_pre_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_pre_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_pre_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_pre_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_pre_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_pre_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_f:(x[8],pc[30])->(xdot[8]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[0]? arg[0][3] : 0;
   if (res[0]!=0) res[0][0]=a00;
   a00=arg[0]? arg[0][4] : 0;
@@ -1696,117 +1991,81 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=0.;
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
-  a01=arg[1]? arg[1][3] : 0;
-  a02=arg[1]? arg[1][8] : 0;
-  a03=(a01*a02);
-  a04=arg[1]? arg[1][0] : 0;
-  a03=(a03*a04);
-  a05=arg[0]? arg[0][2] : 0;
+  a01=arg[1]? arg[1][11] : 0;
+  a02=arg[0]? arg[0][2] : 0;
+  a03=sin(a02);
+  a01=(a01*a03);
+  a04=arg[1]? arg[1][12] : 0;
+  a05=arg[0]? arg[0][6] : 0;
   a06=sin(a05);
-  a03=(a03*a06);
-  a07=arg[1]? arg[1][10] : 0;
-  a08=arg[1]? arg[1][6] : 0;
-  a09=(a07*a08);
-  a10=arg[1]? arg[1][9] : 0;
-  a11=casadi_sq(a10);
-  a09=(a09*a11);
-  a12=arg[0]? arg[0][6] : 0;
-  a13=sin(a12);
-  a09=(a09*a13);
-  a03=(a03-a09);
-  a14=arg[1]? arg[1][4] : 0;
-  a15=(a14*a02);
-  a16=arg[1]? arg[1][1] : 0;
-  a15=(a15*a16);
-  a17=(a07*a13);
-  a05=(a05+a17);
-  a05=sin(a05);
-  a15=(a15*a05);
-  a03=(a03-a15);
-  a05=arg[1]? arg[1][2] : 0;
-  a02=(a02*a05);
-  a02=(a02*a16);
-  a02=(a02*a06);
-  a03=(a03+a02);
-  a02=casadi_sq(a14);
-  a06=(a07*a02);
-  a06=(a06*a16);
-  a06=(a06*a11);
-  a06=(a06*a13);
-  a03=(a03-a06);
-  a18=(a07*a14);
-  a18=(a18*a05);
-  a18=(a18*a16);
-  a18=(a18*a11);
-  a18=(a18*a13);
-  a13=cos(a17);
-  a18=(a18*a13);
-  a03=(a03+a18);
-  a18=casadi_sq(a07);
-  a18=(a18*a14);
-  a18=(a18*a05);
-  a18=(a18*a16);
-  a18=(a18*a11);
-  a17=sin(a17);
-  a18=(a18*a17);
-  a12=cos(a12);
-  a11=casadi_sq(a12);
-  a18=(a18*a11);
-  a03=(a03+a18);
-  a18=2.;
-  a18=(a18*a07);
-  a18=(a18*a14);
-  a18=(a18*a05);
-  a18=(a18*a16);
-  a18=(a18*a10);
-  a18=(a18*a00);
-  a18=(a18*a17);
-  a18=(a18*a12);
-  a03=(a03+a18);
-  a18=arg[1]? arg[1][5] : 0;
-  a18=(a18+a08);
-  a01=casadi_sq(a01);
-  a01=(a01*a04);
-  a18=(a18+a01);
-  a02=(a02*a16);
-  a18=(a18+a02);
-  a01=casadi_sq(a05);
-  a01=(a01*a16);
-  a18=(a18+a01);
-  a01=-2.;
-  a01=(a01*a14);
-  a01=(a01*a05);
-  a01=(a01*a16);
-  a01=(a01*a13);
-  a18=(a18+a01);
-  a03=(a03/a18);
-  a18=(-a03);
-  if (res[0]!=0) res[0][5]=a18;
-  if (res[0]!=0) res[0][6]=a10;
-  a14=(a14*a05);
-  a14=(a14*a16);
-  a16=(a14*a03);
-  a16=(a16*a13);
-  a08=(a08*a03);
-  a02=(a02*a03);
-  a08=(a08+a02);
-  a08=(a08+a09);
-  a08=(a08+a15);
-  a08=(a08+a06);
-  a16=(a16-a08);
-  a00=casadi_sq(a00);
-  a14=(a14*a00);
-  a14=(a14*a17);
-  a16=(a16-a14);
+  a04=(a04*a06);
+  a01=(a01-a04);
+  a07=arg[1]? arg[1][13] : 0;
+  a08=arg[1]? arg[1][10] : 0;
+  a08=(a08*a06);
+  a09=cos(a08);
+  a10=(a03*a09);
+  a02=cos(a02);
+  a08=sin(a08);
+  a02=(a02*a08);
+  a10=(a10+a02);
   a07=(a07*a10);
-  a07=(a07*a12);
-  a16=(a16*a07);
-  if (res[0]!=0) res[0][7]=a16;
+  a01=(a01-a07);
+  a10=arg[1]? arg[1][14] : 0;
+  a10=(a10*a03);
+  a01=(a01+a10);
+  a10=arg[1]? arg[1][15] : 0;
+  a10=(a10*a06);
+  a01=(a01-a10);
+  a03=arg[1]? arg[1][16] : 0;
+  a03=(a03*a06);
+  a03=(a03*a09);
+  a01=(a01+a03);
+  a03=arg[1]? arg[1][17] : 0;
+  a03=(a03*a08);
+  a05=cos(a05);
+  a06=casadi_sq(a05);
+  a03=(a03*a06);
+  a01=(a01+a03);
+  a03=arg[1]? arg[1][18] : 0;
+  a03=(a03*a00);
+  a03=(a03*a08);
+  a03=(a03*a05);
+  a01=(a01+a03);
+  a03=arg[1]? arg[1][20] : 0;
+  a06=arg[1]? arg[1][21] : 0;
+  a06=(a06*a09);
+  a03=(a03+a06);
+  a01=(a01/a03);
+  a03=(-a01);
+  if (res[0]!=0) res[0][5]=a03;
+  a03=arg[1]? arg[1][9] : 0;
+  if (res[0]!=0) res[0][6]=a03;
+  a03=arg[1]? arg[1][22] : 0;
+  a06=(a03*a01);
+  a06=(a06*a09);
+  a09=arg[1]? arg[1][6] : 0;
+  a09=(a09*a01);
+  a02=arg[1]? arg[1][19] : 0;
+  a02=(a02*a01);
+  a09=(a09+a02);
+  a09=(a09+a04);
+  a09=(a09+a07);
+  a09=(a09+a10);
+  a06=(a06-a09);
+  a00=casadi_sq(a00);
+  a03=(a03*a00);
+  a03=(a03*a08);
+  a06=(a06-a03);
+  a03=arg[1]? arg[1][23] : 0;
+  a03=(a03*a05);
+  a06=(a06*a03);
+  if (res[0]!=0) res[0][7]=a06;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_f_alloc_mem(void) {
@@ -1849,7 +2108,7 @@ CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_f_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* dsac_e_stance_f_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -1863,15 +2122,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_stance_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s9;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -1893,7 +2152,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_f_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* dsac_e_stance_jac:(x[7],p[11])->(df_dx[7x7]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1936,35 +2195,38 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=arg[0]? arg[0][6] : 0;
   a13=sin(a12);
   a14=(a11*a13);
-  a15=(a05+a14);
-  a16=cos(a15);
+  a15=cos(a14);
+  a16=(a06*a15);
+  a05=sin(a05);
+  a14=sin(a14);
+  a17=(a05*a14);
+  a16=(a16-a17);
   a17=(a09*a16);
   a07=(a07-a17);
   a17=arg[1]? arg[1][2] : 0;
   a02=(a02*a17);
   a02=(a02*a10);
-  a06=(a02*a06);
-  a07=(a07+a06);
-  a06=arg[1]? arg[1][5] : 0;
-  a18=arg[1]? arg[1][6] : 0;
-  a06=(a06+a18);
+  a18=(a02*a06);
+  a07=(a07+a18);
+  a18=arg[1]? arg[1][5] : 0;
+  a19=arg[1]? arg[1][6] : 0;
+  a18=(a18+a19);
   a01=casadi_sq(a01);
   a01=(a01*a04);
-  a06=(a06+a01);
+  a18=(a18+a01);
   a01=casadi_sq(a08);
   a04=(a01*a10);
-  a06=(a06+a04);
+  a18=(a18+a04);
   a04=casadi_sq(a17);
   a04=(a04*a10);
-  a06=(a06+a04);
+  a18=(a18+a04);
   a04=-2.;
   a04=(a04*a08);
   a04=(a04*a17);
   a04=(a04*a10);
-  a19=cos(a14);
-  a20=(a04*a19);
-  a06=(a06+a20);
-  a07=(a07/a06);
+  a20=(a04*a15);
+  a18=(a18+a20);
+  a07=(a07/a18);
   a07=(-a07);
   if (res[0]!=0) res[0][19]=a07;
   if (res[0]!=0) res[0][20]=a00;
@@ -1989,7 +2251,6 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][38]=a00;
   if (res[0]!=0) res[0][39]=a00;
   a12=cos(a12);
-  a14=sin(a14);
   a07=2.;
   a07=(a07*a11);
   a07=(a07*a08);
@@ -1999,7 +2260,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07*a20);
   a21=(a14*a07);
   a21=(a12*a21);
-  a21=(a21/a06);
+  a21=(a21/a18);
   a21=(-a21);
   if (res[0]!=0) res[0][40]=a21;
   if (res[0]!=0) res[0][41]=a00;
@@ -2014,15 +2275,15 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=casadi_sq(a20);
   a21=(a21*a20);
   a22=(a21*a12);
-  a22=(a19*a22);
+  a22=(a15*a22);
   a21=(a21*a13);
   a23=(a11*a12);
   a24=(a14*a23);
   a25=(a21*a24);
   a22=(a22-a25);
-  a18=(a11*a18);
-  a18=(a18*a20);
-  a25=(a18*a12);
+  a19=(a11*a19);
+  a19=(a19*a20);
+  a25=(a19*a12);
   a16=(a16*a23);
   a16=(a09*a16);
   a25=(a25+a16);
@@ -2038,7 +2299,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a17);
   a11=(a11*a10);
   a11=(a11*a20);
-  a23=(a19*a23);
+  a23=(a15*a23);
   a20=(a11*a23);
   a20=(a25*a20);
   a11=(a11*a14);
@@ -2052,29 +2313,30 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a23=(a07*a23);
   a23=(a12*a23);
   a07=(a07*a14);
-  a14=(a07*a13);
-  a23=(a23-a14);
+  a20=(a07*a13);
+  a23=(a23-a20);
   a22=(a22+a23);
-  a22=(a22/a06);
-  a05=sin(a05);
+  a22=(a22/a18);
   a03=(a03*a05);
-  a18=(a18*a13);
-  a03=(a03-a18);
-  a15=sin(a15);
-  a09=(a09*a15);
+  a19=(a19*a13);
+  a03=(a03-a19);
+  a19=(a05*a15);
+  a06=(a06*a14);
+  a19=(a19+a06);
+  a09=(a09*a19);
   a03=(a03-a09);
   a02=(a02*a05);
   a03=(a03+a02);
   a01=(a01*a13);
   a03=(a03-a01);
-  a21=(a21*a19);
+  a21=(a21*a15);
   a03=(a03+a21);
   a11=(a11*a25);
   a03=(a03+a11);
   a07=(a07*a12);
   a03=(a03+a07);
-  a03=(a03/a06);
-  a03=(a03/a06);
+  a03=(a03/a18);
+  a03=(a03/a18);
   a04=(a04*a24);
   a03=(a03*a04);
   a22=(a22+a03);
@@ -2085,7 +2347,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_alloc_mem(void) {
@@ -2142,15 +2404,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_stance_jac_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -2172,12 +2434,12 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dsac_e_stance_mass:(x[7],p[11])->(M[3x3]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14;
+  casadi_real a12, a13, a14, a15;
   a00=arg[1]? arg[1][0] : 0;
   a01=arg[1]? arg[1][1] : 0;
   a02=(a00+a01);
@@ -2195,21 +2457,26 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=arg[0]? arg[0][6] : 0;
   a12=sin(a12);
   a11=(a11*a12);
-  a12=(a06+a11);
-  a13=cos(a12);
+  a12=cos(a11);
+  a13=(a07*a12);
+  a06=sin(a06);
+  a11=sin(a11);
+  a14=(a06*a11);
+  a13=(a13-a14);
   a13=(a10*a13);
   a08=(a08-a13);
   a13=arg[1]? arg[1][2] : 0;
   a14=(a13*a01);
-  a07=(a14*a07);
-  a08=(a08+a07);
+  a15=(a14*a07);
+  a08=(a08+a15);
   if (res[0]!=0) res[0][2]=a08;
   if (res[0]!=0) res[0][3]=a03;
   if (res[0]!=0) res[0][4]=a02;
-  a06=sin(a06);
   a05=(a05*a06);
-  a12=sin(a12);
-  a10=(a10*a12);
+  a02=(a06*a12);
+  a07=(a07*a11);
+  a02=(a02+a07);
+  a10=(a10*a02);
   a05=(a05-a10);
   a14=(a14*a06);
   a05=(a05+a14);
@@ -2232,15 +2499,14 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04*a09);
   a04=(a04*a13);
   a04=(a04*a01);
-  a11=cos(a11);
-  a04=(a04*a11);
+  a04=(a04*a12);
   a05=(a05+a04);
   if (res[0]!=0) res[0][8]=a05;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_alloc_mem(void) {
@@ -2297,15 +2563,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_stance_mass_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_mass_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_mass_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -2327,7 +2593,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dsac_e_stance_guards:(x[7],p[11])->(g[2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2348,112 +2614,115 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a08*a09);
   a11=arg[1]? arg[1][10] : 0;
   a12=(a11*a01);
-  a13=(a05+a12);
-  a14=cos(a13);
+  a13=cos(a12);
+  a14=(a06*a13);
+  a05=sin(a05);
+  a12=sin(a12);
+  a15=(a05*a12);
+  a14=(a14-a15);
   a15=(a10*a14);
   a07=(a07-a15);
   a15=arg[1]? arg[1][2] : 0;
   a16=(a15*a09);
-  a06=(a16*a06);
-  a07=(a07+a06);
-  a06=arg[1]? arg[1][8] : 0;
-  a17=(a02*a06);
-  a17=(a17*a03);
-  a05=sin(a05);
+  a17=(a16*a06);
+  a07=(a07+a17);
+  a17=arg[1]? arg[1][8] : 0;
+  a18=(a02*a17);
+  a18=(a18*a03);
+  a18=(a18*a05);
+  a19=arg[1]? arg[1][6] : 0;
+  a20=(a11*a19);
+  a21=arg[1]? arg[1][9] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a01);
+  a18=(a18-a20);
+  a20=(a08*a17);
+  a20=(a20*a09);
+  a23=(a05*a13);
+  a06=(a06*a12);
+  a23=(a23+a06);
+  a20=(a20*a23);
+  a18=(a18-a20);
+  a17=(a17*a15);
+  a17=(a17*a09);
   a17=(a17*a05);
-  a18=arg[1]? arg[1][6] : 0;
-  a19=(a11*a18);
-  a20=arg[1]? arg[1][9] : 0;
-  a21=casadi_sq(a20);
-  a19=(a19*a21);
-  a19=(a19*a01);
-  a17=(a17-a19);
-  a19=(a08*a06);
-  a19=(a19*a09);
-  a13=sin(a13);
-  a19=(a19*a13);
-  a17=(a17-a19);
-  a06=(a06*a15);
+  a18=(a18+a17);
+  a17=casadi_sq(a08);
+  a20=(a11*a17);
+  a20=(a20*a09);
+  a20=(a20*a22);
+  a20=(a20*a01);
+  a18=(a18-a20);
+  a20=(a11*a08);
+  a06=(a20*a15);
   a06=(a06*a09);
-  a06=(a06*a05);
-  a17=(a17+a06);
-  a06=casadi_sq(a08);
-  a19=(a11*a06);
-  a19=(a19*a09);
-  a19=(a19*a21);
-  a19=(a19*a01);
-  a17=(a17-a19);
-  a19=(a11*a08);
-  a22=(a19*a15);
-  a22=(a22*a09);
-  a22=(a22*a21);
-  a22=(a22*a01);
-  a23=cos(a12);
-  a22=(a22*a23);
-  a17=(a17+a22);
-  a22=casadi_sq(a11);
-  a22=(a22*a08);
-  a24=(a22*a15);
+  a06=(a06*a22);
+  a06=(a06*a01);
+  a06=(a06*a13);
+  a18=(a18+a06);
+  a06=casadi_sq(a11);
+  a06=(a06*a08);
+  a24=(a06*a15);
   a24=(a24*a09);
-  a24=(a24*a21);
-  a12=sin(a12);
+  a24=(a24*a22);
   a24=(a24*a12);
   a00=cos(a00);
   a25=casadi_sq(a00);
   a24=(a24*a25);
-  a17=(a17+a24);
+  a18=(a18+a24);
   a24=2.;
   a24=(a24*a11);
   a24=(a24*a08);
   a11=(a24*a15);
   a11=(a11*a09);
-  a11=(a11*a20);
+  a11=(a11*a21);
   a26=arg[0]? arg[0][5] : 0;
   a11=(a11*a26);
   a11=(a11*a12);
   a11=(a11*a00);
-  a17=(a17+a11);
+  a18=(a18+a11);
   a11=arg[1]? arg[1][5] : 0;
-  a11=(a11+a18);
+  a11=(a11+a19);
   a02=casadi_sq(a02);
   a02=(a02*a03);
   a11=(a11+a02);
-  a06=(a06*a09);
-  a11=(a11+a06);
-  a06=casadi_sq(a15);
-  a06=(a06*a09);
-  a11=(a11+a06);
-  a06=-2.;
-  a06=(a06*a08);
-  a06=(a06*a15);
-  a06=(a06*a09);
-  a06=(a06*a23);
-  a11=(a11+a06);
-  a17=(a17/a11);
-  a07=(a07*a17);
-  a17=casadi_sq(a26);
-  a10=(a10*a17);
-  a10=(a10*a13);
-  a04=(a04*a17);
+  a17=(a17*a09);
+  a11=(a11+a17);
+  a17=casadi_sq(a15);
+  a17=(a17*a09);
+  a11=(a11+a17);
+  a17=-2.;
+  a17=(a17*a08);
+  a17=(a17*a15);
+  a17=(a17*a09);
+  a17=(a17*a13);
+  a11=(a11+a17);
+  a18=(a18/a11);
+  a07=(a07*a18);
+  a18=casadi_sq(a26);
+  a10=(a10*a18);
+  a10=(a10*a23);
+  a04=(a04*a18);
   a04=(a04*a05);
   a10=(a10-a04);
-  a16=(a16*a17);
+  a16=(a16*a18);
   a16=(a16*a05);
   a10=(a10-a16);
-  a19=(a19*a09);
-  a19=(a19*a21);
-  a19=(a19*a01);
-  a19=(a19*a14);
-  a10=(a10+a19);
-  a22=(a22*a09);
-  a22=(a22*a21);
-  a22=(a22*a13);
-  a22=(a22*a25);
-  a10=(a10+a22);
+  a20=(a20*a09);
+  a20=(a20*a22);
+  a20=(a20*a01);
+  a20=(a20*a14);
+  a10=(a10+a20);
+  a06=(a06*a09);
+  a06=(a06*a22);
+  a06=(a06*a23);
+  a06=(a06*a25);
+  a10=(a10+a06);
   a24=(a24*a09);
-  a24=(a24*a20);
+  a24=(a24*a21);
   a24=(a24*a26);
-  a24=(a24*a13);
+  a24=(a24*a23);
   a24=(a24*a00);
   a10=(a10+a24);
   a07=(a07-a10);
@@ -2462,7 +2731,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_alloc_mem(void) {
@@ -2519,15 +2788,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_stance_guards_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -2548,14 +2817,13 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_stance_fg:(x[8],p[11])->(xdot[8],g[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_stance_fg:(x[8],pc[30])->(xdot[8],g[2]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28;
+  casadi_real a12, a13, a14, a15, a16;
   a00=arg[0]? arg[0][3] : 0;
   if (res[0]!=0) res[0][0]=a00;
   a00=arg[0]? arg[0][4] : 0;
@@ -2565,155 +2833,117 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=0.;
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
-  a01=arg[1]? arg[1][3] : 0;
-  a02=arg[1]? arg[1][8] : 0;
-  a03=(a01*a02);
-  a04=arg[1]? arg[1][0] : 0;
-  a03=(a03*a04);
-  a05=arg[0]? arg[0][2] : 0;
+  a01=arg[1]? arg[1][11] : 0;
+  a02=arg[0]? arg[0][2] : 0;
+  a03=sin(a02);
+  a01=(a01*a03);
+  a04=arg[1]? arg[1][12] : 0;
+  a05=arg[0]? arg[0][6] : 0;
   a06=sin(a05);
-  a03=(a03*a06);
-  a07=arg[1]? arg[1][10] : 0;
-  a08=arg[1]? arg[1][6] : 0;
-  a09=(a07*a08);
-  a10=arg[1]? arg[1][9] : 0;
-  a11=casadi_sq(a10);
-  a09=(a09*a11);
-  a12=arg[0]? arg[0][6] : 0;
-  a13=sin(a12);
-  a09=(a09*a13);
-  a03=(a03-a09);
-  a14=arg[1]? arg[1][4] : 0;
-  a15=(a14*a02);
-  a16=arg[1]? arg[1][1] : 0;
-  a15=(a15*a16);
-  a17=(a07*a13);
-  a18=(a05+a17);
-  a19=sin(a18);
-  a15=(a15*a19);
-  a03=(a03-a15);
-  a20=arg[1]? arg[1][2] : 0;
-  a02=(a02*a20);
-  a02=(a02*a16);
-  a02=(a02*a06);
-  a03=(a03+a02);
-  a02=casadi_sq(a14);
-  a21=(a07*a02);
-  a21=(a21*a16);
-  a21=(a21*a11);
-  a21=(a21*a13);
-  a03=(a03-a21);
-  a22=(a07*a14);
-  a23=(a22*a20);
-  a23=(a23*a16);
-  a23=(a23*a11);
-  a23=(a23*a13);
-  a24=cos(a17);
-  a23=(a23*a24);
-  a03=(a03+a23);
-  a23=casadi_sq(a07);
-  a23=(a23*a14);
-  a25=(a23*a20);
-  a25=(a25*a16);
-  a25=(a25*a11);
-  a17=sin(a17);
-  a25=(a25*a17);
-  a12=cos(a12);
-  a26=casadi_sq(a12);
-  a25=(a25*a26);
-  a03=(a03+a25);
-  a25=2.;
-  a25=(a25*a07);
-  a25=(a25*a14);
-  a27=(a25*a20);
-  a27=(a27*a16);
-  a27=(a27*a10);
-  a27=(a27*a00);
-  a27=(a27*a17);
-  a27=(a27*a12);
-  a03=(a03+a27);
-  a27=arg[1]? arg[1][5] : 0;
-  a27=(a27+a08);
-  a28=casadi_sq(a01);
-  a28=(a28*a04);
-  a27=(a27+a28);
-  a02=(a02*a16);
-  a27=(a27+a02);
-  a28=casadi_sq(a20);
-  a28=(a28*a16);
-  a27=(a27+a28);
-  a28=-2.;
-  a28=(a28*a14);
-  a28=(a28*a20);
-  a28=(a28*a16);
-  a28=(a28*a24);
-  a27=(a27+a28);
-  a03=(a03/a27);
-  a27=(-a03);
-  if (res[0]!=0) res[0][5]=a27;
-  if (res[0]!=0) res[0][6]=a10;
-  a27=(a14*a20);
-  a27=(a27*a16);
-  a28=(a27*a03);
-  a28=(a28*a24);
-  a08=(a08*a03);
-  a02=(a02*a03);
-  a08=(a08+a02);
-  a08=(a08+a09);
-  a08=(a08+a15);
-  a08=(a08+a21);
-  a28=(a28-a08);
-  a08=casadi_sq(a00);
-  a27=(a27*a08);
-  a27=(a27*a17);
-  a28=(a28-a27);
+  a04=(a04*a06);
+  a01=(a01-a04);
+  a07=arg[1]? arg[1][13] : 0;
+  a08=arg[1]? arg[1][10] : 0;
+  a08=(a08*a06);
+  a09=cos(a08);
+  a10=(a03*a09);
+  a02=cos(a02);
+  a08=sin(a08);
+  a11=(a02*a08);
+  a10=(a10+a11);
   a07=(a07*a10);
-  a07=(a07*a12);
-  a28=(a28*a07);
-  if (res[0]!=0) res[0][7]=a28;
-  if (res[1]!=0) res[1][0]=a13;
-  a01=(a01*a04);
+  a01=(a01-a07);
+  a11=arg[1]? arg[1][14] : 0;
+  a11=(a11*a03);
+  a01=(a01+a11);
+  a11=arg[1]? arg[1][15] : 0;
+  a11=(a11*a06);
+  a01=(a01-a11);
+  a12=arg[1]? arg[1][16] : 0;
+  a12=(a12*a06);
+  a12=(a12*a09);
+  a01=(a01+a12);
+  a12=arg[1]? arg[1][17] : 0;
+  a12=(a12*a08);
   a05=cos(a05);
-  a04=(a01*a05);
-  a14=(a14*a16);
-  a18=cos(a18);
-  a28=(a14*a18);
-  a04=(a04-a28);
-  a20=(a20*a16);
-  a05=(a20*a05);
-  a04=(a04+a05);
-  a04=(a04*a03);
-  a14=(a14*a08);
-  a14=(a14*a19);
-  a01=(a01*a08);
-  a01=(a01*a06);
-  a14=(a14-a01);
-  a20=(a20*a08);
-  a20=(a20*a06);
-  a14=(a14-a20);
-  a22=(a22*a16);
-  a22=(a22*a11);
-  a22=(a22*a13);
-  a22=(a22*a18);
-  a14=(a14+a22);
-  a23=(a23*a16);
-  a23=(a23*a11);
-  a23=(a23*a19);
-  a23=(a23*a26);
-  a14=(a14+a23);
-  a25=(a25*a16);
-  a25=(a25*a10);
-  a25=(a25*a00);
-  a25=(a25*a19);
-  a25=(a25*a12);
-  a14=(a14+a25);
-  a04=(a04-a14);
-  if (res[1]!=0) res[1][1]=a04;
+  a13=casadi_sq(a05);
+  a12=(a12*a13);
+  a01=(a01+a12);
+  a12=arg[1]? arg[1][18] : 0;
+  a12=(a12*a00);
+  a12=(a12*a08);
+  a12=(a12*a05);
+  a01=(a01+a12);
+  a12=arg[1]? arg[1][20] : 0;
+  a14=arg[1]? arg[1][21] : 0;
+  a14=(a14*a09);
+  a12=(a12+a14);
+  a01=(a01/a12);
+  a12=(-a01);
+  if (res[0]!=0) res[0][5]=a12;
+  a12=arg[1]? arg[1][9] : 0;
+  if (res[0]!=0) res[0][6]=a12;
+  a12=arg[1]? arg[1][22] : 0;
+  a14=(a12*a01);
+  a14=(a14*a09);
+  a15=arg[1]? arg[1][6] : 0;
+  a15=(a15*a01);
+  a16=arg[1]? arg[1][19] : 0;
+  a16=(a16*a01);
+  a15=(a15+a16);
+  a15=(a15+a04);
+  a15=(a15+a07);
+  a15=(a15+a11);
+  a14=(a14-a15);
+  a15=casadi_sq(a00);
+  a12=(a12*a15);
+  a12=(a12*a08);
+  a14=(a14-a12);
+  a12=arg[1]? arg[1][23] : 0;
+  a12=(a12*a05);
+  a14=(a14*a12);
+  if (res[0]!=0) res[0][7]=a14;
+  if (res[1]!=0) res[1][0]=a06;
+  a14=arg[1]? arg[1][24] : 0;
+  a12=(a14*a02);
+  a11=arg[1]? arg[1][25] : 0;
+  a09=(a02*a09);
+  a08=(a03*a08);
+  a09=(a09-a08);
+  a08=(a11*a09);
+  a12=(a12-a08);
+  a08=arg[1]? arg[1][26] : 0;
+  a02=(a08*a02);
+  a12=(a12+a02);
+  a12=(a12*a01);
+  a11=(a11*a15);
+  a11=(a11*a10);
+  a14=(a14*a15);
+  a14=(a14*a03);
+  a11=(a11-a14);
+  a08=(a08*a15);
+  a08=(a08*a03);
+  a11=(a11-a08);
+  a08=arg[1]? arg[1][27] : 0;
+  a08=(a08*a06);
+  a08=(a08*a09);
+  a11=(a11+a08);
+  a08=arg[1]? arg[1][28] : 0;
+  a08=(a08*a10);
+  a08=(a08*a13);
+  a11=(a11+a08);
+  a08=arg[1]? arg[1][29] : 0;
+  a08=(a08*a00);
+  a08=(a08*a10);
+  a08=(a08*a05);
+  a11=(a11+a08);
+  a12=(a12-a11);
+  if (res[1]!=0) res[1][1]=a12;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_alloc_mem(void) {
@@ -2756,7 +2986,7 @@ CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_fg_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* dsac_e_stance_fg_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -2771,16 +3001,16 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_stance_fg_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s9;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s5;
+    case 0: return casadi_s2;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -2802,7 +3032,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* dsac_e_stance_times:(p[11])->(ts_tmax[2]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2817,7 +3047,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_times_alloc_mem(void) {
@@ -2873,14 +3103,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_stance_times_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_times_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -2902,7 +3132,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_times_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dsac_e_stance_contact:(x[7],p[11])->(nt[2]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2922,8 +3152,12 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=arg[0]? arg[0][6] : 0;
   a11=sin(a10);
   a12=(a09*a11);
-  a13=(a03+a12);
-  a14=cos(a13);
+  a13=cos(a12);
+  a14=(a04*a13);
+  a03=sin(a03);
+  a12=sin(a12);
+  a15=(a03*a12);
+  a14=(a14-a15);
   a15=(a08*a14);
   a05=(a05-a15);
   a15=arg[1]? arg[1][2] : 0;
@@ -2933,7 +3167,6 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a17=arg[1]? arg[1][8] : 0;
   a18=(a00*a17);
   a18=(a18*a01);
-  a03=sin(a03);
   a18=(a18*a03);
   a19=arg[1]? arg[1][6] : 0;
   a20=(a09*a19);
@@ -2944,33 +3177,33 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a18=(a18-a20);
   a20=(a06*a17);
   a20=(a20*a07);
-  a13=sin(a13);
-  a20=(a20*a13);
+  a23=(a03*a13);
+  a24=(a04*a12);
+  a23=(a23+a24);
+  a20=(a20*a23);
   a18=(a18-a20);
   a20=(a17*a15);
   a20=(a20*a07);
   a20=(a20*a03);
   a18=(a18+a20);
   a20=casadi_sq(a06);
-  a23=(a09*a20);
-  a23=(a23*a07);
-  a23=(a23*a22);
-  a23=(a23*a11);
-  a18=(a18-a23);
-  a23=(a09*a06);
-  a24=(a23*a15);
+  a24=(a09*a20);
   a24=(a24*a07);
   a24=(a24*a22);
   a24=(a24*a11);
-  a25=cos(a12);
-  a24=(a24*a25);
-  a18=(a18+a24);
-  a24=casadi_sq(a09);
-  a24=(a24*a06);
-  a26=(a24*a15);
+  a18=(a18-a24);
+  a24=(a09*a06);
+  a25=(a24*a15);
+  a25=(a25*a07);
+  a25=(a25*a22);
+  a25=(a25*a11);
+  a25=(a25*a13);
+  a18=(a18+a25);
+  a25=casadi_sq(a09);
+  a25=(a25*a06);
+  a26=(a25*a15);
   a26=(a26*a07);
   a26=(a26*a22);
-  a12=sin(a12);
   a26=(a26*a12);
   a10=cos(a10);
   a27=casadi_sq(a10);
@@ -3001,39 +3234,39 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a20*a06);
   a00=(a00*a15);
   a00=(a00*a07);
-  a00=(a00*a25);
+  a00=(a00*a13);
   a28=(a28+a00);
   a18=(a18/a28);
   a05=(a05*a18);
   a28=casadi_sq(a29);
   a00=(a08*a28);
-  a25=(a00*a13);
+  a13=(a00*a23);
   a15=(a02*a28);
   a19=(a15*a03);
-  a25=(a25-a19);
+  a13=(a13-a19);
   a28=(a16*a28);
   a19=(a28*a03);
-  a25=(a25-a19);
-  a23=(a23*a07);
-  a23=(a23*a22);
-  a23=(a23*a11);
-  a11=(a23*a14);
-  a25=(a25+a11);
+  a13=(a13-a19);
   a24=(a24*a07);
   a24=(a24*a22);
-  a22=(a24*a13);
+  a24=(a24*a11);
+  a11=(a24*a14);
+  a13=(a13+a11);
+  a25=(a25*a07);
+  a25=(a25*a22);
+  a22=(a25*a23);
   a22=(a22*a27);
-  a25=(a25+a22);
+  a13=(a13+a22);
   a26=(a26*a07);
   a26=(a26*a21);
   a26=(a26*a29);
-  a26=(a26*a13);
+  a26=(a26*a23);
   a26=(a26*a10);
-  a25=(a25+a26);
-  a05=(a05-a25);
+  a13=(a13+a26);
+  a05=(a05-a13);
   if (res[0]!=0) res[0][0]=a05;
   a02=(a02*a03);
-  a08=(a08*a13);
+  a08=(a08*a23);
   a02=(a02-a08);
   a16=(a16*a03);
   a02=(a02+a16);
@@ -3047,11 +3280,11 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=(a01-a00);
   a28=(a28*a04);
   a01=(a01+a28);
-  a23=(a23*a13);
-  a01=(a01+a23);
-  a24=(a24*a27);
-  a24=(a24*a14);
-  a01=(a01-a24);
+  a24=(a24*a23);
+  a01=(a01+a24);
+  a25=(a25*a27);
+  a25=(a25*a14);
+  a01=(a01-a25);
   a20=(a20*a09);
   a20=(a20*a06);
   a20=(a20*a07);
@@ -3066,7 +3299,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_alloc_mem(void) {
@@ -3123,15 +3356,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_stance_contact_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_contact_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_contact_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -3153,7 +3386,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dsac_e_guard_fall_back_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3172,7 +3405,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_alloc_mem(void) {
@@ -3229,15 +3462,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_guard_fall_back_jac_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_fall_back_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3259,7 +3492,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_e_guard_impact_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3278,7 +3511,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_alloc_mem(void) {
@@ -3335,15 +3568,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_jac_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3365,12 +3598,12 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_reset_impact:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
   a00=arg[0]? arg[0][0] : 0;
   a00=(-a00);
   if (res[0]!=0) res[0][0]=a00;
@@ -3413,55 +3646,59 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03+a13);
   a13=arg[0]? arg[0][4] : 0;
   a05=(a05*a13);
-  a15=sin(a00);
-  a05=(a05*a15);
-  a03=(a03+a05);
-  a05=(a08*a10);
-  a16=(a05*a07);
-  a17=arg[1]? arg[1][10] : 0;
-  a18=arg[0]? arg[0][6] : 0;
-  a19=sin(a18);
-  a17=(a17*a19);
-  a00=(a00+a17);
-  a19=cos(a00);
-  a16=(a16*a19);
-  a03=(a03-a16);
-  a05=(a05*a13);
   a00=sin(a00);
   a05=(a05*a00);
+  a03=(a03+a05);
+  a05=(a08*a10);
+  a15=(a05*a07);
+  a16=arg[1]? arg[1][10] : 0;
+  a17=arg[0]? arg[0][6] : 0;
+  a18=sin(a17);
+  a16=(a16*a18);
+  a18=cos(a16);
+  a19=(a14*a18);
+  a16=sin(a16);
+  a20=(a00*a16);
+  a19=(a19-a20);
+  a15=(a15*a19);
+  a03=(a03-a15);
+  a05=(a05*a13);
+  a15=(a00*a18);
+  a16=(a14*a16);
+  a15=(a15+a16);
+  a05=(a05*a15);
   a03=(a03-a05);
   a05=(a11*a10);
   a07=(a05*a07);
   a07=(a07*a14);
   a03=(a03+a07);
   a05=(a05*a13);
-  a05=(a05*a15);
+  a05=(a05*a00);
   a03=(a03+a05);
   a05=-2.;
   a05=(a05*a08);
   a05=(a05*a11);
   a05=(a05*a10);
   a02=(a05*a02);
-  a17=cos(a17);
-  a02=(a02*a17);
+  a02=(a02*a18);
   a03=(a03+a02);
   a01=(a01+a04);
   a01=(a01+a06);
   a01=(a01+a09);
   a01=(a01+a12);
-  a05=(a05*a17);
+  a05=(a05*a18);
   a01=(a01+a05);
   a03=(a03/a01);
   a03=(-a03);
   if (res[0]!=0) res[0][5]=a03;
   a03=3.1415926535897931e+00;
-  a03=(a03+a18);
+  a03=(a03+a17);
   if (res[0]!=0) res[0][6]=a03;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_alloc_mem(void) {
@@ -3518,15 +3755,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -3548,7 +3785,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dsac_e_reset_impact_jac:(x[7],p[11])->(dR_dx[7x7]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3578,62 +3815,66 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][17]=a01;
   if (res[0]!=0) res[0][18]=a01;
   a00=arg[0]? arg[0][2] : 0;
-  a03=arg[1]? arg[1][10] : 0;
-  a04=arg[0]? arg[0][6] : 0;
-  a05=sin(a04);
-  a05=(a03*a05);
-  a06=(a00+a05);
+  a03=cos(a00);
+  a04=arg[1]? arg[1][10] : 0;
+  a05=arg[0]? arg[0][6] : 0;
+  a06=sin(a05);
+  a06=(a04*a06);
   a07=cos(a06);
-  a08=arg[1]? arg[1][4] : 0;
-  a09=arg[1]? arg[1][1] : 0;
-  a10=(a08*a09);
-  a11=arg[0]? arg[0][4] : 0;
-  a12=(a10*a11);
-  a13=arg[1]? arg[1][5] : 0;
-  a14=arg[1]? arg[1][6] : 0;
-  a15=(a13+a14);
-  a16=arg[1]? arg[1][3] : 0;
-  a17=casadi_sq(a16);
-  a18=arg[1]? arg[1][0] : 0;
-  a17=(a17*a18);
-  a15=(a15+a17);
-  a19=casadi_sq(a08);
-  a19=(a19*a09);
-  a15=(a15+a19);
-  a20=arg[1]? arg[1][2] : 0;
-  a21=casadi_sq(a20);
-  a21=(a21*a09);
-  a15=(a15+a21);
-  a22=-2.;
-  a22=(a22*a08);
-  a22=(a22*a20);
-  a22=(a22*a09);
-  a08=cos(a05);
-  a23=(a22*a08);
-  a15=(a15+a23);
-  a23=(a12/a15);
-  a23=(a07*a23);
-  a06=sin(a06);
-  a24=arg[0]? arg[0][3] : 0;
-  a25=(a10*a24);
-  a26=(a25/a15);
-  a26=(a06*a26);
-  a23=(a23-a26);
-  a26=cos(a00);
-  a20=(a20*a09);
-  a09=(a20*a11);
-  a27=(a09/a15);
-  a16=(a16*a18);
-  a11=(a16*a11);
-  a18=(a11/a15);
-  a27=(a27+a18);
-  a27=(a26*a27);
-  a27=(a23-a27);
+  a08=(a03*a07);
   a00=sin(a00);
-  a18=(a20*a24);
-  a28=(a18/a15);
-  a24=(a16*a24);
-  a29=(a24/a15);
+  a06=sin(a06);
+  a09=(a00*a06);
+  a08=(a08-a09);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=arg[1]? arg[1][1] : 0;
+  a11=(a09*a10);
+  a12=arg[0]? arg[0][4] : 0;
+  a13=(a11*a12);
+  a14=arg[1]? arg[1][5] : 0;
+  a15=arg[1]? arg[1][6] : 0;
+  a16=(a14+a15);
+  a17=arg[1]? arg[1][3] : 0;
+  a18=casadi_sq(a17);
+  a19=arg[1]? arg[1][0] : 0;
+  a18=(a18*a19);
+  a16=(a16+a18);
+  a20=casadi_sq(a09);
+  a20=(a20*a10);
+  a16=(a16+a20);
+  a21=arg[1]? arg[1][2] : 0;
+  a22=casadi_sq(a21);
+  a22=(a22*a10);
+  a16=(a16+a22);
+  a23=-2.;
+  a23=(a23*a09);
+  a23=(a23*a21);
+  a23=(a23*a10);
+  a09=(a23*a07);
+  a16=(a16+a09);
+  a09=(a13/a16);
+  a09=(a08*a09);
+  a24=(a00*a07);
+  a25=(a03*a06);
+  a24=(a24+a25);
+  a25=arg[0]? arg[0][3] : 0;
+  a26=(a11*a25);
+  a27=(a26/a16);
+  a27=(a24*a27);
+  a09=(a09-a27);
+  a21=(a21*a10);
+  a10=(a21*a12);
+  a27=(a10/a16);
+  a17=(a17*a19);
+  a12=(a17*a12);
+  a19=(a12/a16);
+  a27=(a27+a19);
+  a27=(a03*a27);
+  a27=(a09-a27);
+  a19=(a21*a25);
+  a28=(a19/a16);
+  a25=(a17*a25);
+  a29=(a25/a16);
   a28=(a28+a29);
   a28=(a00*a28);
   a27=(a27+a28);
@@ -3644,12 +3885,12 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][23]=a01;
   if (res[0]!=0) res[0][24]=a01;
   if (res[0]!=0) res[0][25]=a01;
-  a27=(a07/a15);
-  a27=(a10*a27);
-  a28=(a26/a15);
-  a29=(a20*a28);
+  a27=(a08/a16);
+  a27=(a11*a27);
+  a28=(a03/a16);
+  a29=(a21*a28);
   a27=(a27-a29);
-  a28=(a16*a28);
+  a28=(a17*a28);
   a27=(a27-a28);
   if (res[0]!=0) res[0][26]=a27;
   if (res[0]!=0) res[0][27]=a01;
@@ -3658,83 +3899,82 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][30]=a01;
   if (res[0]!=0) res[0][31]=a01;
   if (res[0]!=0) res[0][32]=a01;
-  a27=(a06/a15);
-  a10=(a10*a27);
-  a27=(a00/a15);
-  a20=(a20*a27);
-  a10=(a10-a20);
-  a16=(a16*a27);
-  a10=(a10-a16);
-  if (res[0]!=0) res[0][33]=a10;
+  a27=(a24/a16);
+  a11=(a11*a27);
+  a27=(a00/a16);
+  a21=(a21*a27);
+  a11=(a11-a21);
+  a17=(a17*a27);
+  a11=(a11-a17);
+  if (res[0]!=0) res[0][33]=a11;
   if (res[0]!=0) res[0][34]=a01;
   if (res[0]!=0) res[0][35]=a01;
   if (res[0]!=0) res[0][36]=a01;
   if (res[0]!=0) res[0][37]=a01;
   if (res[0]!=0) res[0][38]=a01;
   if (res[0]!=0) res[0][39]=a01;
-  a10=(a08/a15);
-  a10=(a22*a10);
-  a16=(a21/a15);
-  a10=(a10+a16);
-  a16=(a19/a15);
-  a10=(a10+a16);
-  a16=(a17/a15);
-  a10=(a10+a16);
-  a16=(a14/a15);
-  a10=(a10+a16);
-  a16=(a13/a15);
-  a10=(a10+a16);
-  a10=(-a10);
-  if (res[0]!=0) res[0][40]=a10;
+  a11=(a07/a16);
+  a11=(a23*a11);
+  a17=(a22/a16);
+  a11=(a11+a17);
+  a17=(a20/a16);
+  a11=(a11+a17);
+  a17=(a18/a16);
+  a11=(a11+a17);
+  a17=(a15/a16);
+  a11=(a11+a17);
+  a17=(a14/a16);
+  a11=(a11+a17);
+  a11=(-a11);
+  if (res[0]!=0) res[0][40]=a11;
   if (res[0]!=0) res[0][41]=a01;
   if (res[0]!=0) res[0][42]=a01;
   if (res[0]!=0) res[0][43]=a01;
   if (res[0]!=0) res[0][44]=a01;
   if (res[0]!=0) res[0][45]=a01;
   if (res[0]!=0) res[0][46]=a01;
-  a04=cos(a04);
-  a05=sin(a05);
+  a05=cos(a05);
   a01=arg[0]? arg[0][5] : 0;
-  a13=(a13*a01);
   a14=(a14*a01);
-  a13=(a13+a14);
-  a17=(a17*a01);
-  a13=(a13+a17);
-  a19=(a19*a01);
-  a13=(a13+a19);
-  a21=(a21*a01);
-  a13=(a13+a21);
-  a24=(a24*a26);
-  a13=(a13+a24);
-  a11=(a11*a00);
-  a13=(a13+a11);
-  a25=(a25*a07);
-  a13=(a13-a25);
-  a12=(a12*a06);
-  a13=(a13-a12);
-  a18=(a18*a26);
-  a13=(a13+a18);
-  a09=(a09*a00);
-  a13=(a13+a09);
-  a01=(a22*a01);
-  a08=(a01*a08);
-  a13=(a13+a08);
-  a13=(a13/a15);
-  a13=(a13/a15);
-  a22=(a22*a13);
-  a01=(a01/a15);
-  a22=(a22-a01);
-  a05=(a05*a22);
-  a23=(a23-a05);
-  a03=(a03*a23);
-  a04=(a04*a03);
-  if (res[0]!=0) res[0][47]=a04;
+  a15=(a15*a01);
+  a14=(a14+a15);
+  a18=(a18*a01);
+  a14=(a14+a18);
+  a20=(a20*a01);
+  a14=(a14+a20);
+  a22=(a22*a01);
+  a14=(a14+a22);
+  a25=(a25*a03);
+  a14=(a14+a25);
+  a12=(a12*a00);
+  a14=(a14+a12);
+  a26=(a26*a08);
+  a14=(a14-a26);
+  a13=(a13*a24);
+  a14=(a14-a13);
+  a19=(a19*a03);
+  a14=(a14+a19);
+  a10=(a10*a00);
+  a14=(a14+a10);
+  a01=(a23*a01);
+  a07=(a01*a07);
+  a14=(a14+a07);
+  a14=(a14/a16);
+  a14=(a14/a16);
+  a23=(a23*a14);
+  a01=(a01/a16);
+  a23=(a23-a01);
+  a06=(a06*a23);
+  a09=(a09-a06);
+  a04=(a04*a09);
+  a05=(a05*a04);
+  if (res[0]!=0) res[0][47]=a05;
   if (res[0]!=0) res[0][48]=a02;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_alloc_mem(void) {
@@ -3791,15 +4031,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_jac_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -3821,7 +4061,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_guard_motor_phase_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3840,7 +4080,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_alloc_mem(void) {
@@ -3897,15 +4137,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_guard_motor_phase_jac_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3927,7 +4167,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_work_bytes(casadi_int *sz_
 }
 
 /* dsac_e_reset_motor_phase:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3950,7 +4190,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_alloc_mem(void) {
@@ -4007,15 +4247,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_reset_motor_phase_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_motor_phase_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_motor_phase_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -4037,7 +4277,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_reset_motor_phase_jac:(x[7],p[11])->(dR_dx[7x7]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -4098,7 +4338,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_alloc_mem(void) {
@@ -4155,15 +4395,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_reset_motor_phase_jac_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_motor_phase_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -4185,7 +4425,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_work_bytes(casadi_int *sz_
 }
 
 /* dsac_e_guard_release_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4219,8 +4459,12 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a18=arg[0]? arg[0][6] : 0;
   a19=sin(a18);
   a20=(a17*a19);
-  a21=(a01+a20);
-  a22=cos(a21);
+  a21=cos(a20);
+  a22=(a02*a21);
+  a01=sin(a01);
+  a20=sin(a20);
+  a23=(a01*a20);
+  a22=(a22-a23);
   a23=(a16*a22);
   a14=(a14-a23);
   a23=(a05*a02);
@@ -4241,25 +4485,25 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a26=(a26*a15);
   a26=(a26*a03);
   a26=(a26*a04);
-  a27=cos(a20);
-  a28=(a26*a27);
-  a23=(a23+a28);
-  a28=(a14/a23);
-  a29=(a13*a28);
-  a08=(a08+a29);
+  a27=(a26*a21);
+  a23=(a23+a27);
+  a27=(a14/a23);
+  a28=(a13*a27);
+  a08=(a08+a28);
   a09=(a09*a12);
   a09=(a09*a10);
-  a10=(a09*a28);
+  a10=(a09*a27);
   a08=(a08+a10);
-  a02=(a02*a08);
-  a21=sin(a21);
-  a08=(a17*a15);
-  a10=(a08*a04);
+  a08=(a02*a08);
+  a10=(a01*a21);
+  a02=(a02*a20);
+  a10=(a10+a02);
+  a02=(a17*a15);
+  a28=(a02*a04);
   a29=arg[1]? arg[1][9] : 0;
   a30=casadi_sq(a29);
-  a10=(a10*a30);
-  a31=(a10*a19);
-  a01=sin(a01);
+  a28=(a28*a30);
+  a31=(a28*a19);
   a09=(a09*a01);
   a24=(a17*a24);
   a24=(a24*a30);
@@ -4267,7 +4511,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=(a09-a32);
   a12=(a15*a12);
   a12=(a12*a04);
-  a32=(a12*a21);
+  a32=(a12*a10);
   a09=(a09-a32);
   a13=(a13*a01);
   a09=(a09+a13);
@@ -4276,18 +4520,17 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(a25*a30);
   a13=(a25*a19);
   a09=(a09-a13);
-  a08=(a08*a03);
-  a08=(a08*a04);
-  a08=(a08*a30);
-  a13=(a08*a19);
-  a32=(a13*a27);
+  a02=(a02*a03);
+  a02=(a02*a04);
+  a02=(a02*a30);
+  a13=(a02*a19);
+  a32=(a13*a21);
   a09=(a09+a32);
   a32=casadi_sq(a17);
   a32=(a32*a15);
   a33=(a32*a03);
   a33=(a33*a04);
   a33=(a33*a30);
-  a20=sin(a20);
   a34=(a33*a20);
   a18=cos(a18);
   a35=casadi_sq(a18);
@@ -4306,7 +4549,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=(a09/a23);
   a38=(a16*a09);
   a31=(a31+a38);
-  a31=(a21*a31);
+  a31=(a10*a31);
   a36=(a36*a04);
   a36=(a36*a29);
   a29=(a36*a06);
@@ -4317,75 +4560,75 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a38=(a38+a30);
   a07=(a16*a07);
   a38=(a38+a07);
-  a12=(a12*a28);
+  a12=(a12*a27);
   a38=(a38+a12);
   a38=(a22*a38);
   a31=(a31-a38);
-  a02=(a02+a31);
+  a08=(a08+a31);
   a38=(a05*a09);
   a12=(a11*a09);
   a38=(a38+a12);
   a38=(a01*a38);
-  a02=(a02-a38);
-  if (res[0]!=0) res[0][2]=a02;
+  a08=(a08-a38);
+  if (res[0]!=0) res[0][2]=a08;
   if (res[0]!=0) res[0][3]=a00;
   if (res[0]!=0) res[0][4]=a00;
   a06=(a06+a06);
   a05=(a05*a01);
   a11=(a11*a01);
   a05=(a05+a11);
-  a16=(a16*a21);
+  a16=(a16*a10);
   a05=(a05-a16);
   a06=(a06*a05);
-  a05=(a21*a18);
+  a05=(a10*a18);
   a36=(a36*a05);
   a06=(a06-a36);
-  a36=(a18*a28);
+  a36=(a18*a27);
   a05=(a20*a36);
   a03=(a03*a05);
   a06=(a06+a03);
   if (res[0]!=0) res[0][5]=a06;
-  a06=(a27*a28);
-  a08=(a08*a06);
-  a10=(a10*a22);
-  a08=(a08-a10);
-  a25=(a25*a28);
-  a08=(a08-a25);
-  a24=(a24*a28);
-  a08=(a08-a24);
+  a06=(a21*a27);
+  a02=(a02*a06);
+  a28=(a28*a22);
+  a02=(a02-a28);
+  a25=(a25*a27);
+  a02=(a02-a25);
+  a24=(a24*a27);
+  a02=(a02-a24);
   a15=(a15*a36);
-  a35=(a35*a28);
+  a35=(a35*a27);
   a33=(a33*a35);
   a15=(a15+a33);
-  a27=(a27*a15);
-  a13=(a13*a28);
+  a21=(a21*a15);
+  a13=(a13*a27);
   a09=(a09/a23);
   a09=(a09*a14);
   a26=(a26*a09);
   a13=(a13-a26);
   a20=(a20*a13);
-  a27=(a27-a20);
-  a27=(a27+a31);
-  a17=(a17*a27);
-  a08=(a08+a17);
-  a08=(a18*a08);
-  a37=(a37*a28);
-  a29=(a29*a21);
+  a21=(a21-a20);
+  a21=(a21+a31);
+  a17=(a17*a21);
+  a02=(a02+a17);
+  a02=(a18*a02);
+  a37=(a37*a27);
+  a29=(a29*a10);
   a37=(a37-a29);
   a18=(a18+a18);
-  a34=(a34*a28);
-  a32=(a32*a21);
+  a34=(a34*a27);
+  a32=(a32*a10);
   a34=(a34-a32);
   a18=(a18*a34);
   a37=(a37+a18);
   a19=(a19*a37);
-  a08=(a08-a19);
-  if (res[0]!=0) res[0][6]=a08;
+  a02=(a02-a19);
+  if (res[0]!=0) res[0][6]=a02;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_alloc_mem(void) {
@@ -4442,15 +4685,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_guard_release_jac_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -4472,7 +4715,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_reset_release:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4495,7 +4738,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_alloc_mem(void) {
@@ -4552,15 +4795,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_reset_release_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_release_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_release_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -4582,7 +4825,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* dsac_e_reset_release_jac:(x[7],p[11])->(dR_dx[7x7]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -4643,7 +4886,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_alloc_mem(void) {
@@ -4700,15 +4943,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_reset_release_jac_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_release_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -4730,7 +4973,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_section_release_to:(s[3],p[11])->(x[7],dx_ds[7x3]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4774,7 +5017,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_alloc_mem(void) {
@@ -4832,16 +5075,16 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_section_release_to_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s1;
+    case 0: return casadi_s11;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_to_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s8;
+    case 0: return casadi_s4;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -4863,7 +5106,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_work_bytes(casadi_int *sz_arg
 }
 
 /* dsac_e_section_release_from:(x[7],p[11])->(s[3],ds_dx[3x7]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4901,7 +5144,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_alloc_mem(void) {
@@ -4959,16 +5202,16 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_section_release_from_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_from_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s9;
+    case 0: return casadi_s11;
+    case 1: return casadi_s13;
     default: return 0;
   }
 }
@@ -4990,7 +5233,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_e_section_phase_to:(s[2],p[11])->(x[7],dx_ds[7x2]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5027,7 +5270,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_alloc_mem(void) {
@@ -5085,16 +5328,16 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_section_phase_to_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_to_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s10;
+    case 0: return casadi_s4;
+    case 1: return casadi_s14;
     default: return 0;
   }
 }
@@ -5116,7 +5359,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_section_phase_from:(x[7],p[11])->(s[2],ds_dx[2x7]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5145,7 +5388,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from_alloc_mem(void) {
@@ -5203,16 +5446,16 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_section_phase_from_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_from_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s11;
+    case 0: return casadi_s7;
+    case 1: return casadi_s15;
     default: return 0;
   }
 }

@@ -21,8 +21,10 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
-#define DTAR_ENGINE_VERSION 1
+#define DTAR_ENGINE_VERSION 2
 #define DTAR_NP 13
+/* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
+#define DTAR_NPC_MAX 16
 #define DTAR_NX_MAX 2
 #define DTAR_NXA_MAX 2
 #define DTAR_NG_MAX 1
@@ -113,6 +115,8 @@ typedef struct {
     casadi_real dense[7][DTAR_NXA_MAX];
     casadi_real g[DTAR_NG_MAX], gnew[DTAR_NG_MAX], gtmp[DTAR_NG_MAX];
     casadi_real nt[2];
+    /* [p; pre(p)] of the phase being integrated: what the right-hand side and fg read */
+    casadi_real pc[DTAR_NPC_MAX];
     /* variational equations: Phi = dx/ds (nx x ns, column-major) */
     casadi_real Phi[DTAR_NX_MAX * DTAR_NS_MAX];
     casadi_real Phinew[DTAR_NX_MAX * DTAR_NS_MAX];

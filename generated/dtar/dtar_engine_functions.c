@@ -35,10 +35,13 @@ extern "C" {
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
+#define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_s4 CASADI_PREFIX(s4)
+#define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -58,50 +61,152 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {2, 1, 1};
-static const casadi_int casadi_s1[3] = {13, 1, 1};
-static const casadi_int casadi_s2[3] = {2, 2, 1};
-static const casadi_int casadi_s3[3] = {1, 1, 1};
+static const casadi_int casadi_s0[3] = {13, 1, 1};
+static const casadi_int casadi_s1[3] = {3, 1, 1};
+static const casadi_int casadi_s2[3] = {2, 1, 1};
+static const casadi_int casadi_s3[3] = {16, 1, 1};
+static const casadi_int casadi_s4[3] = {2, 2, 1};
+static const casadi_int casadi_s5[3] = {1, 1, 1};
 
-/* dtar_e_rotation_f:(x[2],p[13])->(xdot[2]) */
+/* dtar_e_rotation_pre:(p[13])->(c[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4;
-  a0=arg[0]? arg[0][1] : 0;
-  if (res[0]!=0) res[0][0]=a0;
-  a0=arg[1]? arg[1][9] : 0;
-  a1=arg[1]? arg[1][6] : 0;
+  casadi_real a0, a1, a2, a3;
+  a0=arg[0]? arg[0][9] : 0;
+  a1=arg[0]? arg[0][6] : 0;
   a2=(a0*a1);
-  a3=arg[1]? arg[1][12] : 0;
+  a3=arg[0]? arg[0][12] : 0;
   a2=(a2*a3);
-  a3=arg[1]? arg[1][10] : 0;
-  a4=arg[0]? arg[0][0] : 0;
-  a3=(a3+a4);
-  a3=sin(a3);
+  if (res[0]!=0) res[0][0]=a2;
+  a2=arg[0]? arg[0][5] : 0;
+  a3=arg[0]? arg[0][7] : 0;
   a2=(a2*a3);
-  a3=arg[1]? arg[1][5] : 0;
-  a4=arg[1]? arg[1][7] : 0;
-  a3=(a3*a4);
-  a4=arg[1]? arg[1][4] : 0;
-  a3=(a3*a4);
-  a4=arg[1]? arg[1][8] : 0;
-  a4=casadi_sq(a4);
-  a3=(a3*a4);
-  a2=(a2-a3);
-  a3=arg[1]? arg[1][11] : 0;
+  a3=arg[0]? arg[0][4] : 0;
+  a2=(a2*a3);
+  a3=arg[0]? arg[0][8] : 0;
+  a3=casadi_sq(a3);
+  a2=(a2*a3);
+  if (res[0]!=0) res[0][1]=a2;
+  a2=arg[0]? arg[0][11] : 0;
   a0=casadi_sq(a0);
   a0=(a0*a1);
-  a3=(a3+a0);
-  a2=(a2/a3);
-  a2=(-a2);
-  if (res[0]!=0) res[0][1]=a2;
+  a2=(a2+a0);
+  if (res[0]!=0) res[0][2]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_pre_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_pre_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_e_rotation_pre_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_pre_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_e_rotation_pre_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_e_rotation_pre_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dtar_e_rotation_pre_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dtar_e_rotation_pre_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dtar_e_rotation_pre_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dtar_e_rotation_pre_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_pre_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_pre_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_pre_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_pre_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_e_rotation_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dtar_e_rotation_f:(x[2],pc[16])->(xdot[2]) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][13] : 0;
+  a1=arg[1]? arg[1][10] : 0;
+  a2=arg[0]? arg[0][0] : 0;
+  a1=(a1+a2);
+  a1=sin(a1);
+  a0=(a0*a1);
+  a1=arg[1]? arg[1][14] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][15] : 0;
+  a0=(a0/a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_f_alloc_mem(void) {
@@ -144,7 +249,7 @@ CASADI_SYMBOL_EXPORT casadi_real dtar_e_rotation_f_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_f_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -158,15 +263,15 @@ CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -188,7 +293,7 @@ CASADI_SYMBOL_EXPORT int dtar_e_rotation_f_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dtar_e_rotation_jac:(x[2],p[13])->(df_dx[2x2]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -219,7 +324,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_jac_alloc_mem(void) {
@@ -276,15 +381,15 @@ CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_jac_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -306,7 +411,7 @@ CASADI_SYMBOL_EXPORT int dtar_e_rotation_jac_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dtar_e_rotation_mass:(x[2],p[13])->(M) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -322,7 +427,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_mass_alloc_mem(void) {
@@ -379,15 +484,15 @@ CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_mass_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_mass_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_mass_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -409,7 +514,7 @@ CASADI_SYMBOL_EXPORT int dtar_e_rotation_mass_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* dtar_e_rotation_guards:(x[2],p[13])->(g) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -421,7 +526,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_guards_alloc_mem(void) {
@@ -478,15 +583,15 @@ CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_guards_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -507,47 +612,33 @@ CASADI_SYMBOL_EXPORT int dtar_e_rotation_guards_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dtar_e_rotation_fg:(x[2],p[13])->(xdot[2],g) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dtar_e_rotation_fg:(x[2],pc[16])->(xdot[2],g) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4;
+  casadi_real a0, a1, a2;
   a0=arg[0]? arg[0][1] : 0;
   if (res[0]!=0) res[0][0]=a0;
-  a0=arg[1]? arg[1][9] : 0;
-  a1=arg[1]? arg[1][6] : 0;
-  a2=(a0*a1);
-  a3=arg[1]? arg[1][12] : 0;
-  a2=(a2*a3);
-  a3=arg[1]? arg[1][10] : 0;
-  a4=arg[0]? arg[0][0] : 0;
-  a3=(a3+a4);
-  a3=sin(a3);
-  a2=(a2*a3);
-  a3=arg[1]? arg[1][5] : 0;
-  a4=arg[1]? arg[1][7] : 0;
-  a3=(a3*a4);
-  a4=arg[1]? arg[1][4] : 0;
-  a3=(a3*a4);
-  a4=arg[1]? arg[1][8] : 0;
-  a4=casadi_sq(a4);
-  a3=(a3*a4);
-  a2=(a2-a3);
-  a3=arg[1]? arg[1][11] : 0;
-  a0=casadi_sq(a0);
+  a0=arg[1]? arg[1][13] : 0;
+  a1=arg[1]? arg[1][10] : 0;
+  a2=arg[0]? arg[0][0] : 0;
+  a1=(a1+a2);
+  a1=sin(a1);
   a0=(a0*a1);
-  a3=(a3+a0);
-  a2=(a2/a3);
-  a2=(-a2);
-  if (res[0]!=0) res[0][1]=a2;
-  a2=0.;
-  if (res[1]!=0) res[1][0]=a2;
+  a1=arg[1]? arg[1][14] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][15] : 0;
+  a0=(a0/a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=0.;
+  if (res[1]!=0) res[1][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_fg_alloc_mem(void) {
@@ -590,7 +681,7 @@ CASADI_SYMBOL_EXPORT casadi_real dtar_e_rotation_fg_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_fg_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -605,16 +696,16 @@ CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_fg_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s3;
+    case 0: return casadi_s2;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -636,7 +727,7 @@ CASADI_SYMBOL_EXPORT int dtar_e_rotation_fg_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dtar_e_rotation_times:(p[13])->(ts_tmax[2]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -651,7 +742,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_e_rotation_times_alloc_mem(void) {
@@ -707,14 +798,14 @@ CASADI_SYMBOL_EXPORT const char* dtar_e_rotation_times_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_times_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_e_rotation_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }

@@ -17,6 +17,27 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
+int dtar_e_rotation_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dtar_e_rotation_pre_alloc_mem(void);
+int dtar_e_rotation_pre_init_mem(int mem);
+void dtar_e_rotation_pre_free_mem(int mem);
+int dtar_e_rotation_pre_checkout(void);
+void dtar_e_rotation_pre_release(int mem);
+void dtar_e_rotation_pre_incref(void);
+void dtar_e_rotation_pre_decref(void);
+casadi_int dtar_e_rotation_pre_n_in(void);
+casadi_int dtar_e_rotation_pre_n_out(void);
+casadi_real dtar_e_rotation_pre_default_in(casadi_int i);
+const char* dtar_e_rotation_pre_name_in(casadi_int i);
+const char* dtar_e_rotation_pre_name_out(casadi_int i);
+const casadi_int* dtar_e_rotation_pre_sparsity_in(casadi_int i);
+const casadi_int* dtar_e_rotation_pre_sparsity_out(casadi_int i);
+int dtar_e_rotation_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dtar_e_rotation_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dtar_e_rotation_pre_SZ_ARG 1
+#define dtar_e_rotation_pre_SZ_RES 1
+#define dtar_e_rotation_pre_SZ_IW 0
+#define dtar_e_rotation_pre_SZ_W 0
 int dtar_e_rotation_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dtar_e_rotation_f_alloc_mem(void);
 int dtar_e_rotation_f_init_mem(int mem);

@@ -21,8 +21,10 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
-#define PARKOURBOT_ENGINE_VERSION 1
+#define PARKOURBOT_ENGINE_VERSION 2
 #define PARKOURBOT_NP 10
+/* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
+#define PARKOURBOT_NPC_MAX 14
 #define PARKOURBOT_NX_MAX 6
 #define PARKOURBOT_NXA_MAX 6
 #define PARKOURBOT_NG_MAX 2
@@ -117,6 +119,8 @@ typedef struct {
     casadi_real dense[7][PARKOURBOT_NXA_MAX];
     casadi_real g[PARKOURBOT_NG_MAX], gnew[PARKOURBOT_NG_MAX], gtmp[PARKOURBOT_NG_MAX];
     casadi_real nt[2];
+    /* [p; pre(p)] of the phase being integrated: what the right-hand side and fg read */
+    casadi_real pc[PARKOURBOT_NPC_MAX];
     /* variational equations: Phi = dx/ds (nx x ns, column-major) */
     casadi_real Phi[PARKOURBOT_NX_MAX * PARKOURBOT_NS_MAX];
     casadi_real Phinew[PARKOURBOT_NX_MAX * PARKOURBOT_NS_MAX];

@@ -45,6 +45,8 @@ extern "C" {
 #define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f21 CASADI_PREFIX(f21)
 #define casadi_f22 CASADI_PREFIX(f22)
+#define casadi_f23 CASADI_PREFIX(f23)
+#define casadi_f24 CASADI_PREFIX(f24)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -57,6 +59,9 @@ extern "C" {
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
+#define casadi_s15 CASADI_PREFIX(s15)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -84,22 +89,133 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {4, 1, 1};
-static const casadi_int casadi_s1[3] = {10, 1, 1};
-static const casadi_int casadi_s2[3] = {4, 4, 1};
-static const casadi_int casadi_s3[3] = {2, 2, 1};
-static const casadi_int casadi_s4[3] = {2, 1, 1};
-static const casadi_int casadi_s5[3] = {6, 1, 1};
-static const casadi_int casadi_s6[3] = {6, 6, 1};
-static const casadi_int casadi_s7[3] = {1, 6, 1};
-static const casadi_int casadi_s8[3] = {1, 4, 1};
-static const casadi_int casadi_s9[3] = {4, 6, 1};
-static const casadi_int casadi_s10[3] = {6, 4, 1};
-static const casadi_int casadi_s11[3] = {6, 2, 1};
-static const casadi_int casadi_s12[3] = {2, 6, 1};
+static const casadi_int casadi_s0[3] = {10, 1, 1};
+static const casadi_int casadi_s1[3] = {3, 1, 1};
+static const casadi_int casadi_s2[3] = {4, 1, 1};
+static const casadi_int casadi_s3[3] = {13, 1, 1};
+static const casadi_int casadi_s4[3] = {4, 4, 1};
+static const casadi_int casadi_s5[3] = {2, 2, 1};
+static const casadi_int casadi_s6[3] = {2, 1, 1};
+static const casadi_int casadi_s7[3] = {6, 1, 1};
+static const casadi_int casadi_s8[3] = {14, 1, 1};
+static const casadi_int casadi_s9[3] = {6, 6, 1};
+static const casadi_int casadi_s10[3] = {1, 6, 1};
+static const casadi_int casadi_s11[3] = {1, 4, 1};
+static const casadi_int casadi_s12[3] = {4, 6, 1};
+static const casadi_int casadi_s13[3] = {6, 4, 1};
+static const casadi_int casadi_s14[3] = {6, 2, 1};
+static const casadi_int casadi_s15[3] = {2, 6, 1};
 
-/* parkourbot_e_flight_f:(x[4],p[10])->(xdot[4]) */
+/* parkourbot_e_flight_pre:(p[10])->(c[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][4] : 0;
+  a0=(-a0);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=-5.0000000000000000e-01;
+  a1=arg[0]? arg[0][2] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  a1=arg[0]? arg[0][8] : 0;
+  a0=(a0*a1);
+  a1=arg[0]? arg[0][7] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][2]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_pre_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_pre_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_pre_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_pre_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_pre_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_pre_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_pre_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_flight_pre_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_flight_pre_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_flight_pre_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_pre_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_pre_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_pre_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_pre_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_flight_f:(x[4],pc[13])->(xdot[4]) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -110,14 +226,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a0;
   a0=0.;
   if (res[0]!=0) res[0][2]=a0;
-  a0=arg[1]? arg[1][4] : 0;
-  a0=(-a0);
+  a0=arg[1]? arg[1][10] : 0;
   if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_f_alloc_mem(void) {
@@ -160,7 +275,7 @@ CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_flight_f_default_in(casadi_int i) 
 CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_f_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -174,15 +289,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -204,7 +319,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_f_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* parkourbot_e_flight_jac:(x[4],p[10])->(df_dx[4x4]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -232,7 +347,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_jac_alloc_mem(void) {
@@ -289,15 +404,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_jac_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -319,7 +434,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_jac_work_bytes(casadi_int *sz_arg, 
 }
 
 /* parkourbot_e_flight_mass:(x[4],p[10])->(M[2x2]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -334,7 +449,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass_alloc_mem(void) {
@@ -391,15 +506,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_mass_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_mass_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_mass_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -421,7 +536,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass_work_bytes(casadi_int *sz_arg,
 }
 
 /* parkourbot_e_flight_guards:(x[4],p[10])->(g[2]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -446,7 +561,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards_alloc_mem(void) {
@@ -503,15 +618,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_guards_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -532,32 +647,24 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_flight_fg:(x[4],p[10])->(xdot[4],g[2]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_flight_fg:(x[4],pc[13])->(xdot[4],g[2]) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4;
+  casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][2] : 0;
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0]? arg[0][3] : 0;
   if (res[0]!=0) res[0][1]=a0;
   a0=0.;
   if (res[0]!=0) res[0][2]=a0;
-  a0=arg[1]? arg[1][4] : 0;
-  a0=(-a0);
+  a0=arg[1]? arg[1][10] : 0;
   if (res[0]!=0) res[0][3]=a0;
-  a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][2] : 0;
-  a0=(a0*a1);
+  a0=arg[1]? arg[1][11] : 0;
   a1=arg[0]? arg[0][0] : 0;
   a2=(a0-a1);
-  a3=arg[1]? arg[1][1] : 0;
-  a4=arg[1]? arg[1][8] : 0;
-  a3=(a3*a4);
-  a4=arg[1]? arg[1][7] : 0;
-  a4=cos(a4);
-  a3=(a3*a4);
+  a3=arg[1]? arg[1][12] : 0;
   a2=(a2+a3);
   if (res[1]!=0) res[1][0]=a2;
   a0=(a0+a1);
@@ -567,7 +674,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_alloc_mem(void) {
@@ -610,7 +717,7 @@ CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_flight_fg_default_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_fg_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -625,16 +732,16 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_fg_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s4;
+    case 0: return casadi_s2;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -656,7 +763,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_work_bytes(casadi_int *sz_arg, c
 }
 
 /* parkourbot_e_flight_times:(p[10])->(ts_tmax[2]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -673,7 +780,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_alloc_mem(void) {
@@ -729,14 +836,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_times_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_times_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -757,8 +864,116 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_f:(x[6],p[10])->(xdot[6]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_stance_pre:(p[10])->(c[4]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0]? arg[0][3] : 0;
+  a1=arg[0]? arg[0][1] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  a2=arg[0]? arg[0][0] : 0;
+  a0=(a0*a2);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=2.;
+  a0=(a0*a2);
+  if (res[0]!=0) res[0][2]=a0;
+  a0=5.0000000000000003e-02;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_pre_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_pre_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_pre_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_pre_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_pre_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_pre_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_pre_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_pre_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_pre_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_pre_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_pre_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_f:(x[6],pc[14])->(xdot[6]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -769,25 +984,23 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a1;
   a2=arg[1]? arg[1][5] : 0;
   a2=(a2*a0);
+  a3=arg[1]? arg[1][10] : 0;
+  a2=(a2-a3);
   a3=arg[1]? arg[1][3] : 0;
-  a4=arg[1]? arg[1][1] : 0;
-  a4=(a3*a4);
-  a2=(a2-a4);
   a4=arg[0]? arg[0][0] : 0;
   a3=(a3*a4);
   a2=(a2+a3);
-  a3=arg[1]? arg[1][4] : 0;
-  a5=arg[1]? arg[1][0] : 0;
-  a3=(a3*a5);
-  a6=arg[0]? arg[0][1] : 0;
-  a7=sin(a6);
-  a7=(a3*a7);
-  a2=(a2+a7);
+  a3=arg[1]? arg[1][11] : 0;
+  a5=arg[0]? arg[0][1] : 0;
+  a6=sin(a5);
+  a6=(a3*a6);
+  a2=(a2+a6);
+  a6=arg[1]? arg[1][0] : 0;
   a7=casadi_sq(a1);
-  a7=(a5*a7);
+  a7=(a6*a7);
   a7=(a7*a4);
   a2=(a2-a7);
-  a2=(a2/a5);
+  a2=(a2/a6);
   a2=(-a2);
   if (res[0]!=0) res[0][2]=a2;
   a2=arg[1]? arg[1][6] : 0;
@@ -798,17 +1011,16 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a7=(a7*a8);
   a2=(a2+a7);
   a3=(a3*a4);
-  a6=cos(a6);
-  a3=(a3*a6);
-  a2=(a2+a3);
-  a3=2.;
+  a5=cos(a5);
   a3=(a3*a5);
+  a2=(a2+a3);
+  a3=arg[1]? arg[1][12] : 0;
   a3=(a3*a1);
   a3=(a3*a4);
   a3=(a3*a0);
   a2=(a2+a3);
-  a5=(a5*a8);
-  a2=(a2/a5);
+  a6=(a6*a8);
+  a2=(a2/a6);
   a2=(-a2);
   if (res[0]!=0) res[0][3]=a2;
   a2=0.;
@@ -818,7 +1030,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_alloc_mem(void) {
@@ -861,7 +1073,7 @@ CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_f_default_in(casadi_int i) 
 CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_f_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -875,15 +1087,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -905,7 +1117,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* parkourbot_e_stance_jac:(x[6],p[10])->(df_dx[6x6]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1019,7 +1231,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_alloc_mem(void) {
@@ -1076,15 +1288,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_jac_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -1106,7 +1318,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_work_bytes(casadi_int *sz_arg, 
 }
 
 /* parkourbot_e_stance_mass:(x[6],p[10])->(M[2x2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1124,7 +1336,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_alloc_mem(void) {
@@ -1181,15 +1393,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_mass_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_mass_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_mass_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1211,7 +1423,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_work_bytes(casadi_int *sz_arg,
 }
 
 /* parkourbot_e_stance_guards:(x[6],p[10])->(g[2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1228,7 +1440,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_alloc_mem(void) {
@@ -1285,15 +1497,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_guards_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1314,74 +1526,71 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_stance_fg:(x[6],p[10])->(xdot[6],g[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_stance_fg:(x[6],pc[14])->(xdot[6],g[2]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=arg[0]? arg[0][2] : 0;
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[0]? arg[0][3] : 0;
   if (res[0]!=0) res[0][1]=a1;
   a2=arg[1]? arg[1][5] : 0;
   a2=(a2*a0);
+  a3=arg[1]? arg[1][10] : 0;
+  a2=(a2-a3);
   a3=arg[1]? arg[1][3] : 0;
-  a4=arg[1]? arg[1][1] : 0;
-  a5=(a3*a4);
-  a2=(a2-a5);
-  a5=arg[0]? arg[0][0] : 0;
-  a3=(a3*a5);
+  a4=arg[0]? arg[0][0] : 0;
+  a3=(a3*a4);
   a2=(a2+a3);
-  a3=arg[1]? arg[1][4] : 0;
+  a3=arg[1]? arg[1][11] : 0;
+  a5=arg[0]? arg[0][1] : 0;
+  a6=sin(a5);
+  a6=(a3*a6);
+  a2=(a2+a6);
   a6=arg[1]? arg[1][0] : 0;
-  a3=(a3*a6);
-  a7=arg[0]? arg[0][1] : 0;
-  a8=sin(a7);
-  a8=(a3*a8);
-  a2=(a2+a8);
-  a8=casadi_sq(a1);
-  a8=(a6*a8);
-  a8=(a8*a5);
-  a2=(a2-a8);
+  a7=casadi_sq(a1);
+  a7=(a6*a7);
+  a7=(a7*a4);
+  a2=(a2-a7);
   a2=(a2/a6);
   a2=(-a2);
   if (res[0]!=0) res[0][2]=a2;
   a2=arg[1]? arg[1][6] : 0;
   a2=(a2*a1);
-  a8=arg[1]? arg[1][9] : 0;
-  a8=(a8*a1);
-  a9=casadi_sq(a5);
-  a8=(a8*a9);
-  a2=(a2+a8);
+  a7=arg[1]? arg[1][9] : 0;
+  a7=(a7*a1);
+  a8=casadi_sq(a4);
+  a7=(a7*a8);
+  a2=(a2+a7);
+  a3=(a3*a4);
+  a5=cos(a5);
   a3=(a3*a5);
-  a7=cos(a7);
-  a3=(a3*a7);
   a2=(a2+a3);
-  a3=2.;
-  a3=(a3*a6);
+  a3=arg[1]? arg[1][12] : 0;
   a3=(a3*a1);
-  a3=(a3*a5);
+  a3=(a3*a4);
   a3=(a3*a0);
   a2=(a2+a3);
-  a6=(a6*a9);
+  a6=(a6*a8);
   a2=(a2/a6);
   a2=(-a2);
   if (res[0]!=0) res[0][3]=a2;
   a2=0.;
   if (res[0]!=0) res[0][4]=a2;
   if (res[0]!=0) res[0][5]=a2;
-  a2=5.0000000000000003e-02;
-  a2=(a2*a4);
-  a2=(a2-a5);
+  a2=arg[1]? arg[1][13] : 0;
+  a2=(a2-a4);
   if (res[1]!=0) res[1][0]=a2;
-  a5=(a5-a4);
-  if (res[1]!=0) res[1][1]=a5;
+  a2=arg[1]? arg[1][1] : 0;
+  a4=(a4-a2);
+  if (res[1]!=0) res[1][1]=a4;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_alloc_mem(void) {
@@ -1424,7 +1633,7 @@ CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_fg_default_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_fg_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -1439,16 +1648,16 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_fg_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s4;
+    case 0: return casadi_s7;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -1470,7 +1679,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_work_bytes(casadi_int *sz_arg, c
 }
 
 /* parkourbot_e_stance_times:(p[10])->(ts_tmax[2]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1491,7 +1700,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_alloc_mem(void) {
@@ -1547,14 +1756,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_times_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_times_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1576,7 +1785,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_work_bytes(casadi_int *sz_arg
 }
 
 /* parkourbot_e_stance_contact:(x[6],p[10])->(nt[2]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1623,7 +1832,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_alloc_mem(void) {
@@ -1680,15 +1889,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_contact_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_contact_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_contact_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1710,7 +1919,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_work_bytes(casadi_int *sz_a
 }
 
 /* parkourbot_e_guard_collapse_jac:(x[6],p[10])->(dg_dx[1x6]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1728,7 +1937,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_alloc_mem(void) {
@@ -1785,15 +1994,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_collapse_jac_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -1815,7 +2024,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_work_bytes(casadi_int *
 }
 
 /* parkourbot_e_guard_fall_back_jac:(x[4],p[10])->(dg_dx[1x4]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1831,7 +2040,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_alloc_mem(void) {
@@ -1888,15 +2097,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_fall_back_jac_name_out(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -1918,7 +2127,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_work_bytes(casadi_int 
 }
 
 /* parkourbot_e_guard_liftoff_jac:(x[6],p[10])->(dg_dx[1x6]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1936,7 +2145,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_alloc_mem(void) {
@@ -1993,15 +2202,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_jac_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2023,7 +2232,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_work_bytes(casadi_int *s
 }
 
 /* parkourbot_e_reset_liftoff:(x[6],p[10])->(x_plus[4]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2055,7 +2264,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_alloc_mem(void) {
@@ -2112,15 +2321,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -2142,7 +2351,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_work_bytes(casadi_int *sz_ar
 }
 
 /* parkourbot_e_reset_liftoff_jac:(x[6],p[10])->(dR_dx[4x6]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2200,7 +2409,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_alloc_mem(void) {
@@ -2257,15 +2466,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_jac_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -2287,7 +2496,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_work_bytes(casadi_int *s
 }
 
 /* parkourbot_e_guard_touchdown_jac:(x[4],p[10])->(dg_dx[1x4]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2303,7 +2512,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_alloc_mem(void) {
@@ -2360,15 +2569,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_touchdown_jac_name_out(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2390,7 +2599,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_work_bytes(casadi_int 
 }
 
 /* parkourbot_e_reset_touchdown:(x[4],p[10])->(x_plus[6]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2429,7 +2638,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_alloc_mem(void) {
@@ -2486,15 +2695,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_touchdown_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -2516,7 +2725,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_work_bytes(casadi_int *sz_
 }
 
 /* parkourbot_e_reset_touchdown_jac:(x[4],p[10])->(dR_dx[6x4]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2561,7 +2770,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_alloc_mem(void) {
@@ -2618,15 +2827,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_touchdown_jac_name_out(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -2648,7 +2857,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_work_bytes(casadi_int 
 }
 
 /* parkourbot_e_section_touchdown_to:(s[2],p[10])->(x[6],dx_ds[6x2]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2704,7 +2913,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_alloc_mem(void) {
@@ -2762,16 +2971,16 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_section_touchdown_to_name_out(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s11;
+    case 0: return casadi_s7;
+    case 1: return casadi_s14;
     default: return 0;
   }
 }
@@ -2793,7 +3002,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_work_bytes(casadi_int
 }
 
 /* parkourbot_e_section_touchdown_from:(x[6],p[10])->(s[2],ds_dx[2x6]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2837,7 +3046,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from_alloc_mem(void) {
@@ -2895,16 +3104,16 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_section_touchdown_from_name_out(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s12;
+    case 0: return casadi_s6;
+    case 1: return casadi_s15;
     default: return 0;
   }
 }

@@ -21,8 +21,10 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
-#define SLIP_HOPPER_ENGINE_VERSION 1
+#define SLIP_HOPPER_ENGINE_VERSION 2
 #define SLIP_HOPPER_NP 7
+/* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
+#define SLIP_HOPPER_NPC_MAX 10
 #define SLIP_HOPPER_NX_MAX 6
 #define SLIP_HOPPER_NXA_MAX 6
 #define SLIP_HOPPER_NG_MAX 3
@@ -115,6 +117,8 @@ typedef struct {
     casadi_real dense[7][SLIP_HOPPER_NXA_MAX];
     casadi_real g[SLIP_HOPPER_NG_MAX], gnew[SLIP_HOPPER_NG_MAX], gtmp[SLIP_HOPPER_NG_MAX];
     casadi_real nt[2];
+    /* [p; pre(p)] of the phase being integrated: what the right-hand side and fg read */
+    casadi_real pc[SLIP_HOPPER_NPC_MAX];
     /* variational equations: Phi = dx/ds (nx x ns, column-major) */
     casadi_real Phi[SLIP_HOPPER_NX_MAX * SLIP_HOPPER_NS_MAX];
     casadi_real Phinew[SLIP_HOPPER_NX_MAX * SLIP_HOPPER_NS_MAX];

@@ -48,6 +48,8 @@ extern "C" {
 #define casadi_f23 CASADI_PREFIX(f23)
 #define casadi_f24 CASADI_PREFIX(f24)
 #define casadi_f25 CASADI_PREFIX(f25)
+#define casadi_f26 CASADI_PREFIX(f26)
+#define casadi_f27 CASADI_PREFIX(f27)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -60,6 +62,8 @@ extern "C" {
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -87,22 +91,126 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {4, 1, 1};
-static const casadi_int casadi_s1[3] = {7, 1, 1};
-static const casadi_int casadi_s2[3] = {4, 4, 1};
-static const casadi_int casadi_s3[3] = {2, 2, 1};
-static const casadi_int casadi_s4[3] = {2, 1, 1};
-static const casadi_int casadi_s5[3] = {6, 1, 1};
-static const casadi_int casadi_s6[3] = {6, 6, 1};
-static const casadi_int casadi_s7[3] = {3, 1, 1};
-static const casadi_int casadi_s8[3] = {1, 4, 1};
-static const casadi_int casadi_s9[3] = {1, 6, 1};
-static const casadi_int casadi_s10[3] = {4, 6, 1};
-static const casadi_int casadi_s11[3] = {6, 4, 1};
-static const casadi_int casadi_s12[3] = {1, 1, 1};
+static const casadi_int casadi_s0[3] = {7, 1, 1};
+static const casadi_int casadi_s1[3] = {2, 1, 1};
+static const casadi_int casadi_s2[3] = {4, 1, 1};
+static const casadi_int casadi_s3[3] = {9, 1, 1};
+static const casadi_int casadi_s4[3] = {4, 4, 1};
+static const casadi_int casadi_s5[3] = {2, 2, 1};
+static const casadi_int casadi_s6[3] = {3, 1, 1};
+static const casadi_int casadi_s7[3] = {6, 1, 1};
+static const casadi_int casadi_s8[3] = {10, 1, 1};
+static const casadi_int casadi_s9[3] = {6, 6, 1};
+static const casadi_int casadi_s10[3] = {1, 4, 1};
+static const casadi_int casadi_s11[3] = {1, 6, 1};
+static const casadi_int casadi_s12[3] = {4, 6, 1};
+static const casadi_int casadi_s13[3] = {6, 4, 1};
+static const casadi_int casadi_s14[3] = {1, 1, 1};
 
-/* slip_hopper_e_flight_f:(x[4],p[7])->(xdot[4]) */
+/* slip_hopper_e_flight_pre:(p[7])->(c[2]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][3] : 0;
+  a0=(-a0);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  a1=arg[0]? arg[0][4] : 0;
+  a1=sin(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_pre_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_pre_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_flight_pre_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_pre_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_flight_pre_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_flight_pre_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_flight_pre_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_e_flight_pre_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_e_flight_pre_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_e_flight_pre_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_pre_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_pre_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_pre_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_pre_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* slip_hopper_e_flight_f:(x[4],pc[9])->(xdot[4]) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -113,14 +221,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a0;
   a0=0.;
   if (res[0]!=0) res[0][2]=a0;
-  a0=arg[1]? arg[1][3] : 0;
-  a0=(-a0);
+  a0=arg[1]? arg[1][7] : 0;
   if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_f_alloc_mem(void) {
@@ -163,7 +270,7 @@ CASADI_SYMBOL_EXPORT casadi_real slip_hopper_e_flight_f_default_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_f_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -177,15 +284,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -207,7 +314,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_f_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_e_flight_jac:(x[4],p[7])->(df_dx[4x4]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -235,7 +342,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_jac_alloc_mem(void) {
@@ -292,15 +399,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_jac_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -322,7 +429,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* slip_hopper_e_flight_mass:(x[4],p[7])->(M[2x2]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -337,7 +444,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_mass_alloc_mem(void) {
@@ -394,15 +501,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_mass_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_mass_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_mass_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -424,7 +531,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_mass_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_e_flight_guards:(x[4],p[7])->(g[2]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -444,7 +551,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_guards_alloc_mem(void) {
@@ -501,15 +608,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_guards_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -530,36 +637,32 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_guards_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* slip_hopper_e_flight_fg:(x[4],p[7])->(xdot[4],g[2]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* slip_hopper_e_flight_fg:(x[4],pc[9])->(xdot[4],g[2]) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2;
+  casadi_real a0, a1;
   a0=arg[0]? arg[0][2] : 0;
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0]? arg[0][3] : 0;
   if (res[0]!=0) res[0][1]=a0;
   a1=0.;
   if (res[0]!=0) res[0][2]=a1;
-  a1=arg[1]? arg[1][3] : 0;
-  a1=(-a1);
+  a1=arg[1]? arg[1][7] : 0;
   if (res[0]!=0) res[0][3]=a1;
   if (res[1]!=0) res[1][0]=a0;
   a0=arg[1]? arg[1][5] : 0;
   a1=arg[0]? arg[0][1] : 0;
   a0=(a0-a1);
-  a1=arg[1]? arg[1][1] : 0;
-  a2=arg[1]? arg[1][4] : 0;
-  a2=sin(a2);
-  a1=(a1*a2);
+  a1=arg[1]? arg[1][8] : 0;
   a0=(a0+a1);
   if (res[1]!=0) res[1][1]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_fg_alloc_mem(void) {
@@ -602,7 +705,7 @@ CASADI_SYMBOL_EXPORT casadi_real slip_hopper_e_flight_fg_default_in(casadi_int i
 CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_fg_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -617,16 +720,16 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_fg_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s4;
+    case 0: return casadi_s2;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
@@ -648,7 +751,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_fg_work_bytes(casadi_int *sz_arg, 
 }
 
 /* slip_hopper_e_flight_times:(p[7])->(ts_tmax[2]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -665,7 +768,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_times_alloc_mem(void) {
@@ -721,14 +824,14 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_flight_times_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_times_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_flight_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -749,8 +852,113 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_flight_times_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* slip_hopper_e_stance_f:(x[6],p[7])->(xdot[6]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* slip_hopper_e_stance_pre:(p[7])->(c[3]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=arg[0]? arg[0][1] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=2.;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][2]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_pre_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_pre_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_stance_pre_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_pre_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_stance_pre_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_stance_pre_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_e_stance_pre_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_e_stance_pre_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_e_stance_pre_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_e_stance_pre_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_pre_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_pre_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_pre_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_pre_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* slip_hopper_e_stance_f:(x[6],pc[10])->(xdot[6]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -761,46 +969,43 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a1;
   a2=arg[1]? arg[1][2] : 0;
   a3=arg[0]? arg[0][0] : 0;
-  a4=(a2*a3);
-  a5=arg[1]? arg[1][1] : 0;
-  a2=(a2*a5);
-  a4=(a4-a2);
-  a2=arg[1]? arg[1][3] : 0;
-  a5=arg[1]? arg[1][0] : 0;
-  a2=(a2*a5);
-  a6=arg[0]? arg[0][1] : 0;
-  a7=sin(a6);
-  a7=(a2*a7);
-  a4=(a4+a7);
-  a7=casadi_sq(a1);
-  a7=(a5*a7);
-  a7=(a7*a3);
-  a4=(a4-a7);
-  a4=(a4/a5);
-  a4=(-a4);
-  if (res[0]!=0) res[0][2]=a4;
   a2=(a2*a3);
-  a6=cos(a6);
-  a2=(a2*a6);
-  a6=2.;
-  a6=(a6*a5);
-  a6=(a6*a1);
-  a6=(a6*a3);
-  a6=(a6*a0);
+  a4=arg[1]? arg[1][7] : 0;
+  a2=(a2-a4);
+  a4=arg[1]? arg[1][8] : 0;
+  a5=arg[0]? arg[0][1] : 0;
+  a6=sin(a5);
+  a6=(a4*a6);
   a2=(a2+a6);
-  a3=casadi_sq(a3);
-  a5=(a5*a3);
-  a2=(a2/a5);
+  a6=arg[1]? arg[1][0] : 0;
+  a7=casadi_sq(a1);
+  a7=(a6*a7);
+  a7=(a7*a3);
+  a2=(a2-a7);
+  a2=(a2/a6);
   a2=(-a2);
-  if (res[0]!=0) res[0][3]=a2;
-  a2=0.;
-  if (res[0]!=0) res[0][4]=a2;
-  if (res[0]!=0) res[0][5]=a2;
+  if (res[0]!=0) res[0][2]=a2;
+  a4=(a4*a3);
+  a5=cos(a5);
+  a4=(a4*a5);
+  a5=arg[1]? arg[1][9] : 0;
+  a5=(a5*a1);
+  a5=(a5*a3);
+  a5=(a5*a0);
+  a4=(a4+a5);
+  a3=casadi_sq(a3);
+  a6=(a6*a3);
+  a4=(a4/a6);
+  a4=(-a4);
+  if (res[0]!=0) res[0][3]=a4;
+  a4=0.;
+  if (res[0]!=0) res[0][4]=a4;
+  if (res[0]!=0) res[0][5]=a4;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_f_alloc_mem(void) {
@@ -843,7 +1048,7 @@ CASADI_SYMBOL_EXPORT casadi_real slip_hopper_e_stance_f_default_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_f_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -857,15 +1062,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -887,7 +1092,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_f_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_e_stance_jac:(x[6],p[7])->(df_dx[6x6]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -986,7 +1191,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_jac_alloc_mem(void) {
@@ -1043,15 +1248,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_jac_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -1073,7 +1278,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* slip_hopper_e_stance_mass:(x[6],p[7])->(M[2x2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1091,7 +1296,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_mass_alloc_mem(void) {
@@ -1148,15 +1353,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_mass_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_mass_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_mass_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1178,7 +1383,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_mass_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_e_stance_guards:(x[6],p[7])->(g[3]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1198,7 +1403,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_guards_alloc_mem(void) {
@@ -1255,15 +1460,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_guards_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1284,65 +1489,63 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_guards_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* slip_hopper_e_stance_fg:(x[6],p[7])->(xdot[6],g[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* slip_hopper_e_stance_fg:(x[6],pc[10])->(xdot[6],g[3]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=arg[0]? arg[0][2] : 0;
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[0]? arg[0][3] : 0;
   if (res[0]!=0) res[0][1]=a1;
   a2=arg[1]? arg[1][2] : 0;
   a3=arg[0]? arg[0][0] : 0;
-  a4=(a2*a3);
-  a5=arg[1]? arg[1][1] : 0;
-  a2=(a2*a5);
-  a4=(a4-a2);
-  a2=arg[1]? arg[1][3] : 0;
-  a6=arg[1]? arg[1][0] : 0;
-  a2=(a2*a6);
-  a7=arg[0]? arg[0][1] : 0;
-  a8=sin(a7);
-  a9=(a2*a8);
-  a4=(a4+a9);
-  a9=casadi_sq(a1);
-  a9=(a6*a9);
-  a9=(a9*a3);
-  a4=(a4-a9);
-  a4=(a4/a6);
-  a4=(-a4);
-  if (res[0]!=0) res[0][2]=a4;
   a2=(a2*a3);
-  a4=cos(a7);
-  a2=(a2*a4);
-  a4=2.;
-  a4=(a4*a6);
-  a4=(a4*a1);
-  a4=(a4*a3);
-  a4=(a4*a0);
-  a2=(a2+a4);
-  a4=casadi_sq(a3);
-  a6=(a6*a4);
-  a2=(a2/a6);
+  a4=arg[1]? arg[1][7] : 0;
+  a2=(a2-a4);
+  a4=arg[1]? arg[1][8] : 0;
+  a5=arg[0]? arg[0][1] : 0;
+  a6=sin(a5);
+  a7=(a4*a6);
+  a2=(a2+a7);
+  a7=arg[1]? arg[1][0] : 0;
+  a8=casadi_sq(a1);
+  a8=(a7*a8);
+  a8=(a8*a3);
+  a2=(a2-a8);
+  a2=(a2/a7);
   a2=(-a2);
-  if (res[0]!=0) res[0][3]=a2;
-  a2=0.;
-  if (res[0]!=0) res[0][4]=a2;
-  if (res[0]!=0) res[0][5]=a2;
-  a8=(-a8);
-  if (res[1]!=0) res[1][0]=a8;
-  a3=(a3-a5);
+  if (res[0]!=0) res[0][2]=a2;
+  a4=(a4*a3);
+  a2=cos(a5);
+  a4=(a4*a2);
+  a2=arg[1]? arg[1][9] : 0;
+  a2=(a2*a1);
+  a2=(a2*a3);
+  a2=(a2*a0);
+  a4=(a4+a2);
+  a2=casadi_sq(a3);
+  a7=(a7*a2);
+  a4=(a4/a7);
+  a4=(-a4);
+  if (res[0]!=0) res[0][3]=a4;
+  a4=0.;
+  if (res[0]!=0) res[0][4]=a4;
+  if (res[0]!=0) res[0][5]=a4;
+  a6=(-a6);
+  if (res[1]!=0) res[1][0]=a6;
+  a6=arg[1]? arg[1][1] : 0;
+  a3=(a3-a6);
   if (res[1]!=0) res[1][1]=a3;
   a3=-1.5707963267948966e+00;
-  a3=(a3+a7);
+  a3=(a3+a5);
   if (res[1]!=0) res[1][2]=a3;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_fg_alloc_mem(void) {
@@ -1385,7 +1588,7 @@ CASADI_SYMBOL_EXPORT casadi_real slip_hopper_e_stance_fg_default_in(casadi_int i
 CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_fg_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
-    case 1: return "p";
+    case 1: return "pc";
     default: return 0;
   }
 }
@@ -1400,16 +1603,16 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_fg_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s7;
+    case 0: return casadi_s7;
+    case 1: return casadi_s6;
     default: return 0;
   }
 }
@@ -1431,7 +1634,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_fg_work_bytes(casadi_int *sz_arg, 
 }
 
 /* slip_hopper_e_stance_times:(p[7])->(ts_tmax[2]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1452,7 +1655,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_times_alloc_mem(void) {
@@ -1508,14 +1711,14 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_times_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_times_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -1537,7 +1740,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_times_work_bytes(casadi_int *sz_ar
 }
 
 /* slip_hopper_e_stance_contact:(x[6],p[7])->(nt[2]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1563,7 +1766,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_contact_alloc_mem(void) {
@@ -1620,15 +1823,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_stance_contact_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_contact_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_stance_contact_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -1650,7 +1853,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_stance_contact_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_e_guard_apex_jac:(x[4],p[7])->(dg_dx[1x4]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1666,7 +1869,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_apex_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_apex_jac_alloc_mem(void) {
@@ -1723,15 +1926,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_guard_apex_jac_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_apex_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_apex_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -1753,7 +1956,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_apex_jac_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_e_reset_apex:(x[4],p[7])->(x_plus[4]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1770,7 +1973,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_alloc_mem(void) {
@@ -1827,15 +2030,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_reset_apex_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_apex_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_apex_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -1857,7 +2060,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_work_bytes(casadi_int *sz_arg,
 }
 
 /* slip_hopper_e_reset_apex_jac:(x[4],p[7])->(dR_dx[4x4]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1885,7 +2088,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_jac_alloc_mem(void) {
@@ -1942,15 +2145,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_reset_apex_jac_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_apex_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_apex_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1972,7 +2175,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_apex_jac_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_e_guard_fall_jac:(x[6],p[7])->(dg_dx[1x6]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1991,7 +2194,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_fall_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_fall_jac_alloc_mem(void) {
@@ -2048,15 +2251,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_guard_fall_jac_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_fall_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_fall_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2078,7 +2281,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_fall_jac_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_e_guard_liftoff_jac:(x[6],p[7])->(dg_dx[1x6]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2096,7 +2299,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_liftoff_jac_alloc_mem(void) {
@@ -2153,15 +2356,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_guard_liftoff_jac_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2183,7 +2386,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_liftoff_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_e_reset_liftoff:(x[6],p[7])->(x_plus[4]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2215,7 +2418,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_alloc_mem(void) {
@@ -2272,15 +2475,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_reset_liftoff_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_liftoff_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_liftoff_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -2302,7 +2505,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_work_bytes(casadi_int *sz_a
 }
 
 /* slip_hopper_e_reset_liftoff_jac:(x[6],p[7])->(dR_dx[4x6]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2357,7 +2560,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_jac_alloc_mem(void) {
@@ -2414,15 +2617,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_reset_liftoff_jac_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -2444,7 +2647,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_liftoff_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_e_guard_stumble_jac:(x[6],p[7])->(dg_dx[1x6]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2462,7 +2665,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_stumble_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_stumble_jac_alloc_mem(void) {
@@ -2519,15 +2722,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_guard_stumble_jac_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_stumble_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_stumble_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2549,7 +2752,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_stumble_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_e_guard_touchdown_jac:(x[4],p[7])->(dg_dx[1x4]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2565,7 +2768,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_touchdown_jac_alloc_mem(void) {
@@ -2622,15 +2825,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_guard_touchdown_jac_name_out(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_touchdown_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2652,7 +2855,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_guard_touchdown_jac_work_bytes(casadi_int
 }
 
 /* slip_hopper_e_reset_touchdown:(x[4],p[7])->(x_plus[6]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2685,7 +2888,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_alloc_mem(void) {
@@ -2742,15 +2945,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_reset_touchdown_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_touchdown_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_touchdown_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -2772,7 +2975,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_e_reset_touchdown_jac:(x[4],p[7])->(dR_dx[6x4]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2814,7 +3017,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_jac_alloc_mem(void) {
@@ -2871,15 +3074,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_reset_touchdown_jac_name_out(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_touchdown_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -2901,7 +3104,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_reset_touchdown_jac_work_bytes(casadi_int
 }
 
 /* slip_hopper_e_section_apex_to:(s,p[7])->(x[4],dx_ds[4]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2935,7 +3138,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_to_alloc_mem(void) {
@@ -2993,16 +3196,16 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_section_apex_to_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_section_apex_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
-    case 1: return casadi_s1;
+    case 0: return casadi_s14;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_section_apex_to_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 0: return casadi_s2;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
@@ -3024,7 +3227,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_to_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_e_section_apex_from:(x[4],p[7])->(s,ds_dx[1x4]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3041,7 +3244,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_e_section_apex_from_alloc_mem(void) {
@@ -3099,16 +3302,16 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_e_section_apex_from_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_section_apex_from_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_e_section_apex_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
-    case 1: return casadi_s8;
+    case 0: return casadi_s14;
+    case 1: return casadi_s10;
     default: return 0;
   }
 }

@@ -17,6 +17,27 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
+int slip_hopper_e_flight_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int slip_hopper_e_flight_pre_alloc_mem(void);
+int slip_hopper_e_flight_pre_init_mem(int mem);
+void slip_hopper_e_flight_pre_free_mem(int mem);
+int slip_hopper_e_flight_pre_checkout(void);
+void slip_hopper_e_flight_pre_release(int mem);
+void slip_hopper_e_flight_pre_incref(void);
+void slip_hopper_e_flight_pre_decref(void);
+casadi_int slip_hopper_e_flight_pre_n_in(void);
+casadi_int slip_hopper_e_flight_pre_n_out(void);
+casadi_real slip_hopper_e_flight_pre_default_in(casadi_int i);
+const char* slip_hopper_e_flight_pre_name_in(casadi_int i);
+const char* slip_hopper_e_flight_pre_name_out(casadi_int i);
+const casadi_int* slip_hopper_e_flight_pre_sparsity_in(casadi_int i);
+const casadi_int* slip_hopper_e_flight_pre_sparsity_out(casadi_int i);
+int slip_hopper_e_flight_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int slip_hopper_e_flight_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define slip_hopper_e_flight_pre_SZ_ARG 1
+#define slip_hopper_e_flight_pre_SZ_RES 1
+#define slip_hopper_e_flight_pre_SZ_IW 0
+#define slip_hopper_e_flight_pre_SZ_W 0
 int slip_hopper_e_flight_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int slip_hopper_e_flight_f_alloc_mem(void);
 int slip_hopper_e_flight_f_init_mem(int mem);
@@ -143,6 +164,27 @@ int slip_hopper_e_flight_times_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define slip_hopper_e_flight_times_SZ_RES 1
 #define slip_hopper_e_flight_times_SZ_IW 0
 #define slip_hopper_e_flight_times_SZ_W 0
+int slip_hopper_e_stance_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int slip_hopper_e_stance_pre_alloc_mem(void);
+int slip_hopper_e_stance_pre_init_mem(int mem);
+void slip_hopper_e_stance_pre_free_mem(int mem);
+int slip_hopper_e_stance_pre_checkout(void);
+void slip_hopper_e_stance_pre_release(int mem);
+void slip_hopper_e_stance_pre_incref(void);
+void slip_hopper_e_stance_pre_decref(void);
+casadi_int slip_hopper_e_stance_pre_n_in(void);
+casadi_int slip_hopper_e_stance_pre_n_out(void);
+casadi_real slip_hopper_e_stance_pre_default_in(casadi_int i);
+const char* slip_hopper_e_stance_pre_name_in(casadi_int i);
+const char* slip_hopper_e_stance_pre_name_out(casadi_int i);
+const casadi_int* slip_hopper_e_stance_pre_sparsity_in(casadi_int i);
+const casadi_int* slip_hopper_e_stance_pre_sparsity_out(casadi_int i);
+int slip_hopper_e_stance_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int slip_hopper_e_stance_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define slip_hopper_e_stance_pre_SZ_ARG 1
+#define slip_hopper_e_stance_pre_SZ_RES 1
+#define slip_hopper_e_stance_pre_SZ_IW 0
+#define slip_hopper_e_stance_pre_SZ_W 0
 int slip_hopper_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int slip_hopper_e_stance_f_alloc_mem(void);
 int slip_hopper_e_stance_f_init_mem(int mem);
