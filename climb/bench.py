@@ -117,6 +117,60 @@ def _interleaved(fns, rounds=5):
     return best
 
 
+def _paired(one, many, rounds=15):
+    """A one-core and an all-core run of the same batch, back to back, `rounds` times: the best
+    time of each, and the median and range of the paired ratios. On a shared machine the load
+    drifts between rounds; two runs a few milliseconds apart see the same load, so the ratio of
+    a pair is steadier than the ratio of two bests taken at different moments."""
+    pairs = []
+    for k in range(rounds):
+        first, second = (one, many) if k % 2 == 0 else (many, one)
+        t0 = time.perf_counter()
+        first()
+        ta = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        second()
+        tb = time.perf_counter() - t0
+        pairs.append((ta, tb) if k % 2 == 0 else (tb, ta))
+    ratios = sorted(a / b for a, b in pairs)
+    return (min(a for a, _ in pairs), min(b for _, b in pairs), float(np.median(ratios)),
+            [ratios[0], ratios[-1]])
+
+
+def _child_batch(eng, S, P, barrier, queue):
+    eng.batch_map("release", S, P, threads=1)          # warm
+    barrier.wait()
+    t0 = time.perf_counter()
+    eng.batch_map("release", S, P, threads=1)
+    queue.put(time.perf_counter() - t0)
+
+
+def _process_ceiling(eng, S, P, rounds=5):
+    """What this machine gives two independent processes: the same one-core batch run alone and
+    in two forked processes at once (no threads, no shared memory), the median over `rounds` of
+    2 t_alone / t_slower. A batch's thread speedup can be no better than this. None where fork
+    is not available."""
+    import multiprocessing as mp
+    try:
+        ctx = mp.get_context("fork")
+    except ValueError:
+        return None
+    ratios = []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        eng.batch_map("release", S, P, threads=1)
+        alone = time.perf_counter() - t0
+        barrier, queue = ctx.Barrier(2), ctx.Queue()
+        procs = [ctx.Process(target=_child_batch, args=(eng, S, P, barrier, queue)) for _ in range(2)]
+        for pr in procs:
+            pr.start()
+        times = [queue.get(timeout=120) for _ in procs]
+        for pr in procs:
+            pr.join()
+        ratios.append(2 * alone / max(times))
+    return float(np.median(ratios))
+
+
 def run_bench(repeats=20):
     from climb.planner.batch import batch_map, compiled_engine
     from climb.planner.model import load_model
@@ -152,15 +206,17 @@ def run_bench(repeats=20):
         one, _oc, _ = eng.map("release", s, p)
         out["compiled_map_us"] = times[3] * 1e6
         out["compiled_agreement_with_default"] = float(np.max(np.abs(sec.diff(one, ours))))
-        n = 4000
+        n = 1500
         rng = np.random.default_rng(0)
         S = s + 1e-3 * rng.standard_normal((n, 3))
         P = np.tile(p, (n, 1))
-        t1, tn = _interleaved([(lambda: eng.batch_map("release", S, P, threads=1), 1),
-                               (lambda: batch_map(m, sec, S, P), 1)], rounds=3)
+        t1, tn, ratio, spread = _paired(lambda: eng.batch_map("release", S, P, threads=1),
+                                        lambda: batch_map(m, sec, S, P), rounds=15)
         out["batch_map_us_one_core"] = t1 / n * 1e6
         out["batch_maps_per_s"] = n / tn
-        out["batch_speedup_vs_one_core"] = t1 / tn
+        out["batch_speedup_vs_one_core"] = ratio
+        out["batch_speedup_spread"] = spread
+        out["two_process_speedup"] = _process_ceiling(eng, S, P)
         out["map_speedup_vs_scipy"] = out["scipy_map_us"] / out["compiled_map_us"]
     else:
         out["compiled_map_us"] = None

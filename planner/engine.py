@@ -240,27 +240,44 @@ class CompiledEngine:
     def _ptr(a):
         return a.ctypes.data_as(_DP)
 
-    def events(self, ws=None):
-        """The logged events of the last call on this thread's workspace, as dicts; and how many
-        events there were (more than logged when the log overflowed)."""
+    def events_raw(self, ws=None):
+        """The logged events of the last call on this thread's workspace as arrays, copied in one
+        call: (t_work (k, 2), ids (k, 4): guard, phase, next phase, outcome; x_minus, x_plus
+        (k, nx_max)), and how many events there were (more than k when the log overflowed)."""
         ws = ws or self.workspace()
         n = self._f["event_count"](ws)
         k = min(n, self.event_log)
-        tw = np.empty((k, 2))
-        ids = np.empty((k, 4), dtype=np.intc)
-        xm = np.empty((k, self.nx_max))
-        xp = np.empty((k, self.nx_max))
+        nx = self.nx_max
+        # ctypes buffers (the cheapest to pass), seen as numpy arrays
+        dbl = (C.c_double * (k * (2 + 2 * nx)))()
+        ids = (C.c_int * (4 * k))()
         if k:
-            self._f["events_copy"](ws, k, tw.ctypes.data, ids.ctypes.data, xm.ctypes.data, xp.ctypes.data)
+            a = C.addressof(dbl)
+            self._f["events_copy"](ws, k, a, C.addressof(ids), a + 16 * k, a + 8 * k * (2 + nx))
+        d = np.frombuffer(dbl, dtype=float) if k else np.empty(0)
+        tw = d[:2 * k].reshape(k, 2)
+        xm = d[2 * k:k * (2 + nx)].reshape(k, nx)
+        xp = d[k * (2 + nx):].reshape(k, nx)
+        return (tw, np.frombuffer(ids, dtype=np.intc).reshape(k, 4) if k else np.empty((0, 4), np.intc), xm, xp), n
+
+    def event_dicts(self, raw):
+        """The events of events_raw as dicts (names for the engine's indices)."""
+        tw, ids, xm, xp = raw
         out = []
-        for i in range(k):
+        for i in range(len(tw)):
             g, ph, nxt, oc = (int(v) for v in ids[i])
             out.append({"t": float(tw[i, 0]), "work": float(tw[i, 1]),
                         "guard": self.guards[g] if g >= 0 else None,
                         "phase": self.phases[ph], "next_phase": self.phases[nxt] if nxt >= 0 else None,
                         "outcome": self.outcomes[oc], "x_minus": xm[i, :self.nx[ph]],
                         "x_plus": xp[i, :self.nx[nxt]] if nxt >= 0 else None})
-        return out, n
+        return out
+
+    def events(self, ws=None):
+        """The logged events of the last call on this thread's workspace, as dicts; and how many
+        events there were (more than logged when the log overflowed)."""
+        raw, n = self.events_raw(ws)
+        return self.event_dicts(raw), n
 
     def counters(self, ws=None):
         ws = ws or self.workspace()
@@ -394,10 +411,21 @@ class CompiledEngine:
         if threads == 1:
             run(0, n)
         else:
-            bounds = np.linspace(0, n, threads + 1).astype(int)
+            # 8 chunks a thread, taken in turn: maps that end early (a fall, a miss) leave no
+            # thread idle while another still has half of the points
+            bounds = np.linspace(0, n, 8 * threads + 1).astype(int)
             with ThreadPoolExecutor(threads) as pool:
-                list(pool.map(lambda k: run(bounds[k], bounds[k + 1]), range(threads)))
+                list(pool.map(lambda k: run(bounds[k], bounds[k + 1]), range(len(bounds) - 1)))
         return out, [self.outcomes[c] for c in codes]
+
+
+def loaded_engine(model: Model) -> CompiledEngine | None:
+    """load_engine(model) without the lock once the engine of this model is known (the per-map
+    look-up of poincare_map)."""
+    if os.environ.get("CLIMB_ENGINE", "").lower() == "casadi":
+        return None
+    eng = _ENGINES.get((str(model.path), id(model.functions)), _ENGINES)
+    return load_engine(model) if eng is _ENGINES else eng
 
 
 def load_engine(model: Model) -> CompiledEngine | None:

@@ -136,16 +136,48 @@ def _compiled(model, sim=None, engine="auto"):
         return None
     if getattr(model, "step_refinement", 1) != 1:
         return None     # a refined fixed-step flow was asked for (planner.accuracy): the CasADi path
-    from .batch import compiled_engine
-    return compiled_engine(model)
+    from .engine import loaded_engine
+    return loaded_engine(model)
 
 
 class CompiledTrajectory(Trajectory):
     """A Trajectory from the compiled engine: the events, and with record=True the segments
-    sampled at every accepted step and at 3 dense-output points inside it."""
+    sampled at every accepted step and at 3 dense-output points inside it.
 
-    def __init__(self, events, outcome, message, t_end):
-        super().__init__(segments=[], events=events, outcome=outcome, message=message, t_end=t_end)
+    The events are built on first access from the arrays the engine logged (most callers of a
+    map only need its image: building Event objects was half the cost of a compiled map)."""
+
+    def __init__(self, eng, raw, rows, stop_guard, outcome, message, t_end):
+        self.segments = []
+        self.outcome, self.message, self.t_end = outcome, message, t_end
+        self._source = (eng, raw, rows, stop_guard)
+        self._events = None
+
+    @property
+    def events(self):
+        if self._events is None:
+            eng, raw, rows, stop_guard = self._source
+            self._events = _compiled_events(eng, raw, rows, stop_guard)
+        return self._events
+
+    @events.setter
+    def events(self, value):
+        self._events = value
+
+
+def _compiled_events(eng, raw, rows, stop_guard):
+    """Event objects of the engine's event log; each with the parameters of its leap."""
+    events, count = [], 0
+    guards = eng.model.desc["guards"]
+    for e in eng.event_dicts(raw):
+        pe = rows[min(count, len(rows) - 1)]
+        name = e["guard"]
+        if e["outcome"] != "completed" and not (name and guards[name]["outcome"] == e["outcome"]):
+            name = e["outcome"]          # at-entry, friction and timeout outcomes are named by the outcome
+        events.append(Event(e["t"], name, e["phase"], e["next_phase"], e["x_minus"], e["x_plus"], pe, e["work"]))
+        if e["guard"] == stop_guard and e["outcome"] == "completed":
+            count += 1
+    return events
 
 
 _MASS_CHECKED: dict = {}
@@ -163,20 +195,27 @@ def _check_mass_once(model, phase, x, p):
 
 
 def _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_entry, friction, record):
-    sched = _schedule(model, p, controls, changes)
-    p_start = sched(-1) if controls else sched(0)
-    rows = np.array([sched(i) for i in range(max(int(leaps), 1))])
-    key = (id(model.functions), section.phase, rows[0].tobytes())
+    if controls or changes:
+        sched = _schedule(model, p, controls, changes)
+        p_start = sched(-1) if controls else sched(0)
+        rows = np.array([sched(i) for i in range(max(int(leaps), 1))])
+    else:
+        # the same parameters every leap: p_start (a copy: the events keep it) serves them all
+        p_start = np.array(p, dtype=float)
+        rows = None
+    row0 = p_start if rows is None else rows[0]
+    key = (id(model.functions), section.phase, row0.tobytes())
     if key not in _MASS_CHECKED:
         x0 = np.array(section.to_state(s, p_start)).ravel()
         nx0 = len(model.desc["phases"][section.phase]["state"])
         if x0.shape != (nx0,) or not np.all(np.isfinite(x0)):
             raise ModelError(f"initial state for phase {section.phase} must be {nx0} finite numbers")
-        _check_mass_once(model, section.phase, x0, rows[0])
+        _check_mass_once(model, section.phase, x0, row0)
     samples = None
     if record:
         x0 = np.array(section.to_state(s, p_start)).ravel()
-        outcome, samples = eng.simulate_record(section.phase, x0, rows, stop_guard=section.guard, stops=leaps,
+        outcome, samples = eng.simulate_record(section.phase, x0, p_start if rows is None else rows,
+                                               stop_guard=section.guard, stops=leaps,
                                                strict_entry=strict_entry, friction=friction)
         s1 = None
     else:
@@ -185,37 +224,31 @@ def _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_en
     if outcome == "invalid_input":
         nx0 = len(model.desc["phases"][section.phase]["state"])
         raise ModelError(f"initial state for phase {section.phase} must be {nx0} finite numbers")
-    evs, n = eng.events()
-    if n > len(evs):
+    raw, n = eng.events_raw()
+    if n > len(raw[0]):
         return None          # more events than the log keeps: the CasADi path records them all
-    events, count = [], 0
-    guards = model.desc["guards"]
-    for e in evs:
-        pe = rows[min(count, len(rows) - 1)]
-        name = e["guard"]
-        if e["outcome"] != "completed" and not (name and guards[name]["outcome"] == e["outcome"]):
-            name = e["outcome"]          # at-entry, friction and timeout outcomes are named by the outcome
-        events.append(Event(e["t"], name, e["phase"], e["next_phase"], e["x_minus"], e["x_plus"], pe, e["work"]))
-        if e["guard"] == section.guard and e["outcome"] == "completed":
-            count += 1
-    t_end = events[-1].t if events else 0.0
+    t_end = float(raw[0][-1, 0]) if n else 0.0
+    tr = CompiledTrajectory(eng, raw, p_start[None] if rows is None else rows, section.guard, outcome, "", t_end)
     if outcome == "completed":
-        message = ""
+        pass
     elif outcome == "section_not_reached":
-        message = f"guard {section.guard} was not reached in {20 * max(leaps, 1) + 20} events"
-    elif outcome == "mass_matrix_not_positive_definite" and events:
-        message = (mass_matrix_problem(model, events[-1].phase, events[-1].x_minus, events[-1].p)
-                   or Simulator._outcome_message(outcome, events[-1].phase, t_end))
+        tr.message = f"guard {section.guard} was not reached in {20 * max(leaps, 1) + 20} events"
     else:
-        message = Simulator._outcome_message(outcome, events[-1].phase if events else section.phase, t_end)
-    tr = CompiledTrajectory(events, outcome, message, t_end)
+        events = tr.events
+        if outcome == "mass_matrix_not_positive_definite" and events:
+            tr.message = (mass_matrix_problem(model, events[-1].phase, events[-1].x_minus, events[-1].p)
+                          or Simulator._outcome_message(outcome, events[-1].phase, t_end))
+        else:
+            tr.message = Simulator._outcome_message(outcome, events[-1].phase if events else section.phase, t_end)
+    message = tr.message
     if samples is not None:
         # one segment per phase run, with the parameters of its event
+        events = tr.events
         tr.segments.extend(Segment(ph, t, x, events[min(k, len(events) - 1)].p) for k, ph, t, x in samples)
     if outcome != "completed":
         return MapResult(np.full(len(section.state_names), np.nan), tr, False, outcome, message)
     if s1 is None:
-        last = events[-1]
+        last = tr.events[-1]
         s1 = section.wrap(np.array(section.from_state(last.x_plus, last.p)).ravel())
     return MapResult(s1, tr, True, "completed", "")
 
