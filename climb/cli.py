@@ -534,8 +534,12 @@ def cmd_bench(args):
               f"speed-up x{res['map_speedup_vs_scipy']:.1f}, agreement {res['map_agreement']:.1e}")
         print(f"poincare_map (default engine): {res['map_us']:.0f} us; CasADi path {res['casadi_map_us']:.0f} us")
         if res.get("batch_maps_per_s"):
+            lo, hi = res["batch_speedup_spread"]
             print(f"batch: {res['batch_maps_per_s']:.0f} maps/s on all cores, "
-                  f"x{res['batch_speedup_vs_one_core']:.2f} vs one core")
+                  f"x{res['batch_speedup_vs_one_core']:.2f} vs one core (paired rounds {lo:.2f}-{hi:.2f})")
+            if res.get("two_process_speedup"):
+                print(f"this machine gives two independent processes x{res['two_process_speedup']:.2f} "
+                      "(the ceiling of any two-core speedup here)")
         print(f"fixed point with exact multipliers (warm): {res['fixed_point_ms']:.1f} ms")
 
 

@@ -13,6 +13,7 @@ into their own CasADi-generated file so that the model's <model>_functions.c is 
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -94,6 +95,18 @@ def engine_functions(name: str, funcs: dict, desc: dict) -> list:
         add(f"section_{sname}_to", [s, p], ["s", "p"], [to, ca.jacobian(to, s)], ["x", "dx_ds"])
         add(f"section_{sname}_from", [x, p], ["x", "p"], [fr, ca.jacobian(fr, x)], ["s", "ds_dx"])
     return out
+
+
+_OPTIONAL_INPUT = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+
+
+def inputs_required(code: str) -> str:
+    """CasADi's C reads an input as `arg[i]? arg[i][k] : 0` (a NULL input reads as zeros). The
+    engine passes every input, and the test on every read splits the code into paths on which
+    GCC no longer pairs sin(a) with cos(a) into one sincos (7 libm calls instead of 3 in the
+    DSAC's flight right-hand side): the engine's functions read their inputs directly. (Outputs
+    stay optional: the engine asks for Jacobians only sometimes.)"""
+    return _OPTIONAL_INPUT.sub(r"arg[\1][\2]", code)
 
 
 def _c_ident(text: str) -> str:
@@ -182,7 +195,7 @@ def render_engine(name: str, funcs: dict, desc: dict) -> dict:
             for f in fns:
                 cg.add(f)
             cg.generate()
-            files[cname + ".c"] = mark_unused_parameters(Path(cname + ".c").read_text()).encode()
+            files[cname + ".c"] = inputs_required(mark_unused_parameters(Path(cname + ".c").read_text())).encode()
             files[cname + ".h"] = Path(cname + ".h").read_bytes()
         finally:
             os.chdir(cwd)
