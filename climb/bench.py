@@ -139,7 +139,7 @@ def _paired(one, many, rounds=15):
 
 def _child_batch(eng, S, P, barrier, queue):
     eng.batch_map("release", S, P, threads=1)          # warm
-    barrier.wait()
+    barrier.wait(timeout=60)
     t0 = time.perf_counter()
     eng.batch_map("release", S, P, threads=1)
     queue.put(time.perf_counter() - t0)
@@ -149,8 +149,10 @@ def _process_ceiling(eng, S, P, rounds=5):
     """What this machine gives two independent processes: the same one-core batch run alone and
     in two forked processes at once (no threads, no shared memory), the median over `rounds` of
     2 t_alone / t_slower. A batch's thread speedup can be no better than this. None where fork
-    is not available."""
+    is not available or a child fails (the children are daemons with bounded waits: a failed
+    child never leaves the bench waiting)."""
     import multiprocessing as mp
+    import queue as _queue
     try:
         ctx = mp.get_context("fork")
     except ValueError:
@@ -160,13 +162,20 @@ def _process_ceiling(eng, S, P, rounds=5):
         t0 = time.perf_counter()
         eng.batch_map("release", S, P, threads=1)
         alone = time.perf_counter() - t0
-        barrier, queue = ctx.Barrier(2), ctx.Queue()
-        procs = [ctx.Process(target=_child_batch, args=(eng, S, P, barrier, queue)) for _ in range(2)]
-        for pr in procs:
-            pr.start()
-        times = [queue.get(timeout=120) for _ in procs]
-        for pr in procs:
-            pr.join()
+        barrier, results = ctx.Barrier(2), ctx.Queue()
+        procs = [ctx.Process(target=_child_batch, args=(eng, S, P, barrier, results), daemon=True)
+                 for _ in range(2)]
+        try:
+            for pr in procs:
+                pr.start()
+            times = [results.get(timeout=120) for _ in procs]
+        except (_queue.Empty, OSError):
+            return None
+        finally:
+            for pr in procs:
+                if pr.is_alive():
+                    pr.terminate()
+                pr.join(timeout=10)
         ratios.append(2 * alone / max(times))
     return float(np.median(ratios))
 

@@ -13,7 +13,9 @@ into one sincos). The rewrite is kept only where it lowers the number of distinc
 Only the engine's functions are rewritten; the CasADi functions of <model>_functions.c keep
 the derivation's own form, so that the tests comparing the two engines compare two
 different evaluations of the same equations. The identities are exact; the results differ
-by rounding (absolute, about 1e-16 per term).
+by rounding, about 1e-16 per term in absolute terms (so relatively more where a sin of a
+difference is itself tiny: sin(a - b) at a - b = 1e-9 keeps about 8 digits; the guards of the
+models are not of that form).
 
 Hoisting. A third to a half of the arithmetic of the DSAC's right-hand sides depends on the
 parameters only (products of masses, lengths and inertias), yet a Poincare map evaluates them
@@ -66,14 +68,24 @@ class _Graph:
         self.value.append(None)
         return len(self.ops) - 1
 
-    def leaves(self, n, seen=None):
-        """The angles sin and cos of node n expand into (the node itself when it is no sum)."""
-        op = self.ops[n]
-        if op in _BINARY_SUM:
-            return self.leaves(self.args[n][0]) | self.leaves(self.args[n][1])
-        if op == ca.OP_NEG:
-            return self.leaves(self.args[n][0])
-        return {n}
+    def leaves(self, n, memo):
+        """The angles sin and cos of node n expand into (the node itself when it is no sum);
+        memoized in memo and without recursion (sums can be long chains and shared)."""
+        stack = [n]
+        while stack:
+            k = stack[-1]
+            if k in memo:
+                stack.pop()
+                continue
+            op = self.ops[k]
+            kids = self.args[k] if op in _BINARY_SUM else (self.args[k][:1] if op == ca.OP_NEG else ())
+            todo = [c for c in kids if c not in memo]
+            if todo:
+                stack.extend(todo)
+                continue
+            stack.pop()
+            memo[k] = frozenset().union(*(memo[c] for c in kids)) if kids else frozenset((k,))
+        return memo[n]
 
 
 def share_trigonometry(f: ca.Function) -> ca.Function:
@@ -87,28 +99,41 @@ def share_trigonometry(f: ca.Function) -> ca.Function:
         return f
     if not g.trig_args:
         return f
-    leaves = set().union(*(g.leaves(a) for a in g.trig_args))
+    memo_leaves = {}
+    leaves = set().union(*(g.leaves(a, memo_leaves) for a in g.trig_args))
     if len(leaves) >= len(g.trig_args):
         return f
     memo = {}
 
     def sincos(n):
-        got = memo.get(n)
-        if got is None:
-            op = g.ops[n]
+        """(sin, cos) of node n by the addition theorems; the nodes below n are done first, in
+        creation order (a topological order), so there is no recursion."""
+        if n in memo:
+            return memo[n]
+        needed, stack = set(), [n]
+        while stack:
+            k = stack.pop()
+            if k in memo or k in needed:
+                continue
+            needed.add(k)
+            op = g.ops[k]
             if op in _BINARY_SUM:
-                sa, ca_ = sincos(g.args[n][0])
-                sb, cb = sincos(g.args[n][1])
-                sign = _BINARY_SUM[op]
-                got = (sa * cb + sign * ca_ * sb, ca_ * cb - sign * sa * sb)
+                stack.extend(g.args[k])
             elif op == ca.OP_NEG:
-                s, c = sincos(g.args[n][0])
-                got = (-s, c)
+                stack.append(g.args[k][0])
+        for k in sorted(needed):
+            op = g.ops[k]
+            if op in _BINARY_SUM:
+                sa, ca_ = memo[g.args[k][0]]
+                sb, cb = memo[g.args[k][1]]
+                sign = _BINARY_SUM[op]
+                memo[k] = (sa * cb + sign * ca_ * sb, ca_ * cb - sign * sa * sb)
+            elif op == ca.OP_NEG:
+                s_, c_ = memo[g.args[k][0]]
+                memo[k] = (-s_, c_)
             else:
-                v = g.value[n]
-                got = (ca.sin(v), ca.cos(v))
-            memo[n] = got
-        return got
+                memo[k] = (ca.sin(g.value[k]), ca.cos(g.value[k]))
+        return memo[n]
 
     for step in g.plan:
         if step[0] == "out":
@@ -164,7 +189,13 @@ def hoist_parameters(f: ca.Function):
     p) holds the parameter-only subexpressions that state-dependent nodes or outputs use; pext is the symbol
     [p; c]; outputs are f's outputs as SX expressions of x and pext. c has at least one entry
     (a zero when there is nothing to hoist) so that the C side needs no special case."""
-    g = _Graph(f)
+    try:
+        g = _Graph(f)
+    except NotImplementedError:
+        # a graph with calls of other functions: nothing hoisted, f itself on [p; 0]
+        x, p = (ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(2))
+        pext = ca.SX.sym("p", p.numel() + 1)
+        return p, ca.SX.zeros(1), x, pext, f.call([x, pext[:p.numel()]])
     x, p = g.inputs
     dep = _depends_on_first_input(g)
     used_by_state = set()

@@ -136,7 +136,10 @@ def _compiled(model, sim=None, engine="auto"):
         return None
     if getattr(model, "step_refinement", 1) != 1:
         return None     # a refined fixed-step flow was asked for (planner.accuracy): the CasADi path
-    from .engine import loaded_engine
+    try:
+        from .engine import loaded_engine
+    except ImportError:         # no ctypes here: the CasADi path
+        return None
     return loaded_engine(model)
 
 
@@ -145,37 +148,49 @@ class CompiledTrajectory(Trajectory):
     sampled at every accepted step and at 3 dense-output points inside it.
 
     The events are built on first access from the arrays the engine logged (most callers of a
-    map only need its image: building Event objects was half the cost of a compiled map)."""
+    map only need its image: building Event objects was half the cost of a compiled map). What
+    it keeps for that is plain data (the arrays and the engine's name tables), so it pickles and
+    copies like any Trajectory."""
 
-    def __init__(self, eng, raw, rows, stop_guard, outcome, message, t_end):
+    def __init__(self, eng, raw, rows, leaps, stop_guard, outcome, message, t_end, guards):
         self.segments = []
         self.outcome, self.message, self.t_end = outcome, message, t_end
-        self._source = (eng, raw, rows, stop_guard)
+        self._source = (raw, rows, leaps, stop_guard, guards,
+                        (eng.guards, eng.phases, eng.outcomes, eng.nx))
         self._events = None
 
     @property
     def events(self):
         if self._events is None:
-            eng, raw, rows, stop_guard = self._source
-            self._events = _compiled_events(eng, raw, rows, stop_guard)
+            self._events = _compiled_events(*self._source)
+            self._source = None
         return self._events
 
     @events.setter
     def events(self, value):
         self._events = value
+        self._source = None
 
 
-def _compiled_events(eng, raw, rows, stop_guard):
-    """Event objects of the engine's event log; each with the parameters of its leap."""
+def _compiled_events(raw, rows, leaps, stop_guard, guards, names):
+    """Event objects of the engine's event log; each with (a copy of) the parameters of its leap."""
+    guard_names, phase_names, outcome_names, nx = names
+    tw, ids, xm, xp = raw
+    if len(rows) == 1 and leaps > 1:
+        rows = np.repeat(rows, leaps, axis=0)     # one parameter row per leap, as the schedule gives
     events, count = [], 0
-    guards = eng.model.desc["guards"]
-    for e in eng.event_dicts(raw):
+    for i in range(len(tw)):
+        g, ph, nxt, oc = (int(v) for v in ids[i])
+        name = guard_names[g] if g >= 0 else None
+        outcome = outcome_names[oc]
+        completed_guard = name
+        if outcome != "completed" and not (name and guards[name]["outcome"] == outcome):
+            name = outcome               # at-entry, friction and timeout outcomes are named by the outcome
         pe = rows[min(count, len(rows) - 1)]
-        name = e["guard"]
-        if e["outcome"] != "completed" and not (name and guards[name]["outcome"] == e["outcome"]):
-            name = e["outcome"]          # at-entry, friction and timeout outcomes are named by the outcome
-        events.append(Event(e["t"], name, e["phase"], e["next_phase"], e["x_minus"], e["x_plus"], pe, e["work"]))
-        if e["guard"] == stop_guard and e["outcome"] == "completed":
+        events.append(Event(float(tw[i, 0]), name, phase_names[ph], phase_names[nxt] if nxt >= 0 else None,
+                            xm[i, :nx[ph]].copy(), xp[i, :nx[nxt]].copy() if nxt >= 0 else None, pe,
+                            float(tw[i, 1])))
+        if completed_guard == stop_guard and outcome == "completed":
             count += 1
     return events
 
@@ -228,7 +243,8 @@ def _compiled_map(eng, model, section, s, p, leaps, controls, changes, strict_en
     if n > len(raw[0]):
         return None          # more events than the log keeps: the CasADi path records them all
     t_end = float(raw[0][-1, 0]) if n else 0.0
-    tr = CompiledTrajectory(eng, raw, p_start[None] if rows is None else rows, section.guard, outcome, "", t_end)
+    tr = CompiledTrajectory(eng, raw, p_start[None] if rows is None else rows, max(int(leaps), 1), section.guard,
+                            outcome, "", t_end, model.desc["guards"])
     if outcome == "completed":
         pass
     elif outcome == "section_not_reached":

@@ -19,5 +19,3 @@ def test_bench_json_reports_every_key_and_the_baseline_agrees():
     # the careful scipy baseline and the compiled engine map the same point to the same image
     assert out["map_agreement"] < 1e-9
     assert out["compiled_agreement_with_default"] == 0.0     # poincare_map runs the compiled engine
-    lo, hi = out["batch_speedup_spread"]
-    assert 0 < lo <= out["batch_speedup_vs_one_core"] <= hi

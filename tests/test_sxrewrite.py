@@ -59,11 +59,14 @@ def test_engine_functions_equal_the_model_functions(name):
             x = rng.uniform(-1.5, 1.5, f.size1_in(0))
             p = m.params * rng.uniform(0.5, 1.5, len(m.params))
             pc = np.concatenate([p, _eval(pre, p)[0]])
-            assert pc.size <= f.size1_in(1)
-            pc = np.concatenate([pc, np.zeros(f.size1_in(1) - pc.size)])
+            assert pc.size == f.size1_in(1) == fg.size1_in(1)      # what prepare() fills is what f reads
             xdot = _eval(f, x, pc)[0]
             ref = np.array(rhs(x[:nx], p)).ravel()
-            np.testing.assert_allclose(xdot[:nx], ref, rtol=1e-12, atol=1e-12 * (1 + np.abs(ref).max()))
+            motor = m.functions.get(f"{ph}_motor")
+            if motor is not None:           # the work quadrature: the motor power
+                ref = np.r_[ref, float(np.sum(np.array(motor(x[:nx], p)[1])))]
+            assert xdot.size == ref.size
+            np.testing.assert_allclose(xdot, ref, rtol=1e-12, atol=1e-12 * (1 + np.abs(ref).max()))
             xdot2, gv = _eval(fg, x, pc)
             np.testing.assert_array_equal(xdot2, xdot)
             for k, gname in enumerate(guards):
@@ -87,3 +90,40 @@ def test_hoisting_moves_only_parameter_arithmetic():
         pc = np.concatenate([pv, _eval(pre, pv)[0]])
         # the same operations in the same order: equal to the last bit
         np.testing.assert_array_equal(_eval(main, xv, pc)[0], _eval(f, xv, pv)[0])
+
+
+def test_long_and_shared_sums_are_rewritten_without_recursion():
+    """A trig argument that is a chain of 3000 sums (and sums shared 40 levels deep) is expanded
+    in linear time, and keeps its value."""
+    x = ca.SX.sym("x", 2)
+    chain = x[0]
+    for k in range(3000):
+        chain = chain + (x[1] if k % 2 else x[0])
+    f = ca.Function("f", [x], [ca.vertcat(ca.sin(chain), ca.sin(x[0]), ca.cos(x[1] + x[0]))], {"cse": True})
+    g = share_trigonometry(f)
+    v = np.array([1e-3, -2e-3])
+    np.testing.assert_allclose(_eval(g, v)[0], _eval(f, v)[0], rtol=0, atol=1e-12)
+    shared = x[0] + x[1]
+    for _ in range(40):
+        shared = shared + shared            # 2^40 paths below the top node, 41 distinct nodes
+    h = ca.Function("h", [x], [ca.vertcat(ca.sin(shared), ca.sin(x[0]), ca.cos(x[1]))], {"cse": True})
+    v = np.array([1e-13, 2e-13])
+    np.testing.assert_allclose(_eval(share_trigonometry(h), v)[0], _eval(h, v)[0], rtol=0, atol=1e-9)
+
+
+def test_compiled_map_results_pickle_and_copy():
+    """A MapResult of the compiled engine carries its events as plain data (lazily built)."""
+    import copy
+    import pickle
+
+    from climb.planner.poincare import Section, poincare_map
+    m = load_model("dsac")
+    p = m.with_params({"I1": 1e-3, "omega": 10.0})
+    sec = Section(m, "release")
+    r = poincare_map(m, sec, [0.47084664225296733, -2.4173557140460034, 3.4994116861035054], p, leaps=2)
+    for other in (pickle.loads(pickle.dumps(r)), copy.deepcopy(r)):
+        assert [e.guard for e in other.trajectory.events] == ["impact", "release", "impact", "release"]
+        assert [e.t for e in other.trajectory.events] == [e.t for e in r.trajectory.events]
+    # each leap has its own parameter row
+    evs = r.trajectory.events
+    assert evs[0].p is not evs[2].p and np.array_equal(evs[0].p, evs[2].p)
