@@ -228,7 +228,8 @@ class Chart:
 def _wrap_rows(section, S):
     out = S.copy()
     ok = np.all(np.isfinite(S), axis=1)
-    out[ok] = np.array([section.wrap(s) for s in S[ok]])
+    if np.any(ok):          # (an empty selection would not broadcast: a chart point set may be empty)
+        out[ok] = np.array([section.wrap(s) for s in S[ok]])
     return out
 
 

@@ -143,6 +143,20 @@ def test_dsac_release_chart_lifts_onto_the_guard_surface(dsac):
     assert compared >= 20
 
 
+def test_lifting_no_chart_points_or_only_rootless_ones_gives_nan_rows(dsac):
+    """A node without groups lifts an empty point set (the batched group paths of a graph did
+    that and crashed); points with no release root lift to NaN rows."""
+    p = dsac.with_params({"I1": 1e-3, "omega": 8, "A": 1.02, "d_wall": 0.05})
+    chart = Chart(dsac, "release")
+    from climb.planner.cellmap import _wrap_rows
+    assert chart.lift(np.zeros((0, 2)), p).shape == (0, 3)
+    nan_rows = np.full((2, 3), np.nan)
+    assert np.all(np.isnan(_wrap_rows(chart.section, nan_rows)))
+    mixed = np.array([[np.nan, 0, 0], [0.3, -2.5, 7.0]])
+    out = _wrap_rows(chart.section, mixed)
+    assert np.isnan(out[0, 0]) and abs(out[1, 2] - (7.0 - 2 * np.pi)) < 1e-15   # the clock wrapped
+
+
 def test_a_shooting_iterate_with_a_nan_duration_is_a_failed_iterate_not_a_crash(slip):
     # seen during basins: a solver step (hybr/lm or Newton on a singular Jacobian) gave a NaN phase
     # duration, and PhaseFlow.flow_jac raised a bare ValueError (int(floor(NaN))) out of
