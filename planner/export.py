@@ -289,6 +289,7 @@ def export_c(m: Model, out, settings=None) -> dict:
            "tol": {k: _c(v) for k, v in TOL.items()}, "max_events": max_ev,
            "cli": _cli_cases(m, maps, settings_args)}
     rendered = {f"{name}_poincare.c": "export_poincare.c.j2", f"{name}_test.c": "export_test.c.j2",
+                f"{name}_bench.c": "export_bench.c.j2",
                 f"{name}_golden.h": "export_golden.h.j2", "Makefile": "export_Makefile.j2",
                 "CMakeLists.txt": "export_CMakeLists.txt.j2", "run_tests.sh": "export_run_tests.sh.j2"}
     for fname, tpl in rendered.items():

@@ -60,6 +60,33 @@ def test_dsac_export_passes_make_test(tmp_root):
     assert r.returncode == 0, r.stderr
 
 
+def test_dsac_bench_times_the_golden_work_and_refuses_a_wrong_answer(tmp_root):
+    """`make bench` prints one JSON object whose timed map and control periods are the golden
+    cases; a golden image it does not reproduce is an error, not a time."""
+    out, _summary = exported("dsac", tmp_root)
+    r = subprocess.run(["make", "-s", "-C", str(out), "dsac_bench"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([str(out / "dsac_bench"), "0.2"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout
+    res = json.loads(r.stdout)
+    assert res["map_section"] == "release" and res["map_us"] > 0 and res["maps_timed"] >= 3
+    assert res["rt_advance_us"] > 0 and res["realtime_margin"] == pytest.approx(
+        res["control_period_s"] / (res["rt_advance_us"] * 1e-6), rel=1e-3)
+    # a copy of the package whose first completed golden image is off by 1e-3
+    bad = Path(tmp_root) / "dsac_bad_golden"
+    shutil.copytree(out, bad, dirs_exist_ok=True)
+    lines = (bad / "dsac_golden.h").read_text().splitlines()
+    first = next(i for i, ln in enumerate(lines) if '"completed"' in ln)
+    image = lines[first + 2]                      # the entry's third line: { image... }, n_events, ...
+    v = image.split("{ ", 1)[1].split(",", 1)[0]
+    lines[first + 2] = image.replace(v, repr(float(v) + 1e-3), 1)
+    (bad / "dsac_golden.h").write_text("\n".join(lines) + "\n")
+    r = subprocess.run(["make", "-s", "-B", "-C", str(bad), "dsac_bench"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([str(bad / "dsac_bench"), "0.05"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1 and "error" in json.loads(r.stdout)
+
+
 def test_dsac_poincare_maps_the_fixed_point_onto_itself(tmp_root):
     from climb.planner.poincare import Section, find_fixed_point, poincare_map
     out, _ = exported("dsac", tmp_root)
