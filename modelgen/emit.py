@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import re
 import tempfile
@@ -13,6 +14,7 @@ import jinja2
 import sympy as sp
 
 from . import mechanics, nondim
+from .periodic import check_periodic_coordinates
 from .functions import Builder
 from .mechanics import S
 from .spec import Spec, load_spec, spec_path
@@ -70,7 +72,8 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
         "clock": None if not spec.clock else {"name": spec.clock["name"], "rate": str(spec.clock["rate"]),
                                               "period": float(sp.N(spec.clock["period"]))},
         "prescribed": {k: {"expr": str(v[0]), "unit": v[1], "description": v[2]} for k, v in spec.prescribed.items()},
-        "coordinates": [{"name": c.name, "unit": c.unit} for c in spec.coordinates],
+        "coordinates": [{"name": c.name, "unit": c.unit, **({"period": 2 * math.pi} if c.periodic else {})}
+                        for c in spec.coordinates],
         "phases": {}, "guards": {}, "resets": {}, "sections": {}, "functions": {},
         "section_order": list(spec.sections), "phase_order": list(spec.phases),
     }
@@ -192,6 +195,7 @@ def render_model(spec: Spec) -> dict:
     gvals = [float(v) for v in builder.functions["params_to_groups"](p0).full().ravel()]
     files = {}
     desc = _description(spec, phases, nd, builder, section_phase, gvals)
+    check_periodic_coordinates(spec, builder.functions, desc)
     files["model.json"] = (json.dumps(desc, indent=1, sort_keys=True) + "\n").encode()
     files["equations.md"] = _equations_md(spec, phases, resets, nd, nd_phases, gvals).encode()
 

@@ -90,6 +90,7 @@ class Coordinate:
     unit: str
     dim: tuple
     description: str = ""
+    periodic: bool = False      # an angle the equations see only through sin and cos (checked at derivation)
 
 
 @dataclass
@@ -382,7 +383,12 @@ def _read_spec(path, data, raw, r) -> Spec:
         cd = r.table(key, cd)
         dim = r.unit(key + ".unit", cd.get("unit"))
         r.declare(key, cname, dim)
-        coords.append(Coordinate(cname, cd["unit"], dim, cd.get("description", "")))
+        periodic = cd.get("periodic", False)
+        if not isinstance(periodic, bool):
+            r.fail(key + ".periodic", f"expected true or false, got {periodic!r}")
+        if periodic and any(dim):
+            r.fail(key + ".periodic", f"only an angle (unit rad) can be periodic, not a coordinate in {cd['unit']}")
+        coords.append(Coordinate(cname, cd["unit"], dim, cd.get("description", ""), periodic))
     time_dim = _d((0, 0, 1))
     # velocity names of base coordinates
     for c in coords:
@@ -447,6 +453,8 @@ def _read_spec(path, data, raw, r) -> Spec:
                 ckey = f"{key}.{group_key}.{cname}"
                 cd = r.table(ckey, cd)
                 dim = r.unit(ckey + ".unit", cd.get("unit"))
+                if "periodic" in cd:
+                    r.fail(ckey + ".periodic", "only base coordinates ([coordinates]) can be declared periodic")
                 if cname in r.symbols:
                     # phases may share own coordinates (same unit); base names are reserved
                     if r.dims[cname] != dim or cname in {c.name for c in coords}:

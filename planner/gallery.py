@@ -500,7 +500,7 @@ def _prototype_search(m, p, n, strict, leaps=500, discard=400):
     point lies on). Returns ({(period, stable): [orbit, count]}, lost outcomes, starts).
 
     The leg angle theta is taken mod 2 pi when orbits are told apart (a full turn of the leg is
-    the same configuration). Confirmation by shooting matters here: these orbits contract slowly
+    the same configuration: the spec declares theta periodic, so Section.diff does it). Confirmation by shooting matters here: these orbits contract slowly
     (max |mu| near 0.96), so after the transient the orbit diagram's period test (1e-6) still
     sees some starts as aperiodic or of a spurious long period."""
     from .model import ModelError
@@ -517,9 +517,7 @@ def _prototype_search(m, p, n, strict, leaps=500, discard=400):
     found = []            # [orbit, count]
 
     def key_diff(a, b):
-        d = sec.diff(a, b)
-        d[0] = (d[0] + np.pi) % (2 * np.pi) - np.pi          # theta mod 2 pi
-        return np.max(np.abs(d) / scale)
+        return np.max(np.abs(sec.diff(a, b)) / scale)           # theta and tau mod 2 pi
 
     for att in q.attractors:
         x = np.array(att.points[-1], dtype=float)

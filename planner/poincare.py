@@ -55,6 +55,11 @@ class Section:
         if clock and clock["name"] in self.state_names:
             self.angle_index = self.state_names.index(clock["name"])
             self.period = clock["period"]
+        # coordinates the spec declares periodic (verified at derivation, modelgen.periodic): points
+        # that differ by a period there are the same point (diff), though wrap keeps their values
+        self.periodic = [(self.state_names.index(c["name"]), float(c["period"]))
+                         for c in self.model.desc.get("coordinates", ())
+                         if c.get("period") and c["name"] in self.state_names]
 
     def wrap(self, s):
         s = np.array(s, dtype=float)
@@ -63,10 +68,12 @@ class Section:
         return s
 
     def diff(self, a, b):
-        d = np.asarray(a, float) - np.asarray(b, float)
-        if self.angle_index is not None:
-            P = self.period
-            d[self.angle_index] = (d[self.angle_index] + P / 2) % P - P / 2
+        """a - b (rows: the last axis is the section state), the clock and the periodic
+        coordinates taken to the nearest difference in (-period/2, period/2]."""
+        d = np.array(np.asarray(a, float) - np.asarray(b, float))
+        wraps = self.periodic + ([(self.angle_index, self.period)] if self.angle_index is not None else [])
+        for i, P in wraps:
+            d[..., i] = (d[..., i] + P / 2) % P - P / 2
         return d
 
 

@@ -61,11 +61,7 @@ def initial_conditions(model, section, p, n, seed=11):
 
 
 def _diff(section, A, B):
-    d = np.asarray(A, float) - np.asarray(B, float)
-    if section.angle_index is not None:
-        P = section.period
-        d[..., section.angle_index] = (d[..., section.angle_index] + P / 2) % P - P / 2
-    return d
+    return section.diff(A, B)        # the clock and the periodic coordinates wrapped
 
 
 def _vanishing_separation(section, X, scale, d):

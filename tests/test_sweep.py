@@ -182,7 +182,7 @@ def test_period_detection_is_not_fooled_by_a_slow_flip_convergence():
     from types import SimpleNamespace
 
     from climb.planner.sweep import detect_period
-    sec = SimpleNamespace(angle_index=None)
+    sec = SimpleNamespace(angle_index=None, diff=lambda a, b: np.asarray(a, float) - np.asarray(b, float))
     n = 100
     slow = np.array([[5e-5 * (-0.995) ** i] for i in range(n)])
     assert np.max(np.abs(slow[2:] - slow[:-2])) < 1e-6 < np.max(np.abs(slow[1:] - slow[:-1]))
