@@ -145,23 +145,29 @@ def _child_batch(eng, S, P, barrier, queue):
     queue.put(time.perf_counter() - t0)
 
 
-def _process_ceiling(eng, S, P, rounds=5):
-    """What this machine gives two independent processes: the same one-core batch run alone and
-    in two forked processes at once (no threads, no shared memory), the median over `rounds` of
-    2 t_alone / t_slower. A batch's thread speedup can be no better than this. None where fork
-    is not available or a child fails (the children are daemons with bounded waits: a failed
-    child never leaves the bench waiting)."""
+def _process_ceiling(eng, S, P, many, rounds=7):
+    """What this machine gives two independent processes, and how close the threaded batch comes
+    to it: each round runs the one-core batch alone, the all-core batch (`many`), and the same
+    one-core batch in two forked processes at once (no threads, no shared memory). Returns the
+    medians over the rounds of 2 t_alone / t_slower process (the ceiling of any two-core speedup
+    here) and of (t_alone / t_many) / that (1 when threads lose nothing to processes), both
+    measured within the same round so that a drifting load cancels; (None, None) where fork is
+    not available or a child fails (the children are daemons with bounded waits: a failed child
+    never leaves the bench waiting)."""
     import multiprocessing as mp
     import queue as _queue
     try:
         ctx = mp.get_context("fork")
     except ValueError:
-        return None
-    ratios = []
+        return None, None
+    ceilings, efficiencies = [], []
     for _ in range(rounds):
         t0 = time.perf_counter()
         eng.batch_map("release", S, P, threads=1)
         alone = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        many()
+        threaded = time.perf_counter() - t0
         barrier, results = ctx.Barrier(2), ctx.Queue()
         procs = [ctx.Process(target=_child_batch, args=(eng, S, P, barrier, results), daemon=True)
                  for _ in range(2)]
@@ -170,14 +176,16 @@ def _process_ceiling(eng, S, P, rounds=5):
                 pr.start()
             times = [results.get(timeout=120) for _ in procs]
         except (_queue.Empty, OSError):
-            return None
+            return None, None
         finally:
             for pr in procs:
                 if pr.is_alive():
                     pr.terminate()
                 pr.join(timeout=10)
-        ratios.append(2 * alone / max(times))
-    return float(np.median(ratios))
+        ceiling = 2 * alone / max(times)
+        ceilings.append(ceiling)
+        efficiencies.append(alone / threaded / ceiling)
+    return float(np.median(ceilings)), float(np.median(efficiencies))
 
 
 def run_bench(repeats=20):
@@ -225,7 +233,8 @@ def run_bench(repeats=20):
         out["batch_maps_per_s"] = n / tn
         out["batch_speedup_vs_one_core"] = ratio
         out["batch_speedup_spread"] = spread
-        out["two_process_speedup"] = _process_ceiling(eng, S, P)
+        out["two_process_speedup"], out["batch_vs_two_processes"] = _process_ceiling(
+            eng, S, P, lambda: batch_map(m, sec, S, P))
         out["map_speedup_vs_scipy"] = out["scipy_map_us"] / out["compiled_map_us"]
     else:
         out["compiled_map_us"] = None

@@ -539,7 +539,8 @@ def cmd_bench(args):
                   f"x{res['batch_speedup_vs_one_core']:.2f} vs one core (paired rounds {lo:.2f}-{hi:.2f})")
             if res.get("two_process_speedup"):
                 print(f"this machine gives two independent processes x{res['two_process_speedup']:.2f} "
-                      "(the ceiling of any two-core speedup here)")
+                      f"(the ceiling of any two-core speedup here); the threaded batch reaches "
+                      f"{100 * res['batch_vs_two_processes']:.0f} % of it in the same rounds")
         print(f"fixed point with exact multipliers (warm): {res['fixed_point_ms']:.1f} ms")
 
 

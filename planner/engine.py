@@ -9,7 +9,8 @@ loads a half-written file. `load_engine(model)` returns None, with one line on s
 when no compiler is present or the build fails; callers then use the CasADi path.
 
 ctypes releases the GIL during each call, so batch_map splits its points over threads
-(one workspace each: the C code has no global mutable state) and uses every core.
+(one workspace each: the C code has no global mutable state) and uses every core; the chunks
+are guided (large first, small last), so the threads end together.
 """
 from __future__ import annotations
 
@@ -22,7 +23,6 @@ import subprocess
 import sys
 import tempfile
 import threading
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -200,9 +200,16 @@ class CompiledEngine:
 
     # -- helpers -------------------------------------------------------------------
     def workspace(self):
+        """This thread's workspace: its address (an int), 64-byte aligned with a cache line of
+        padding on each side. Threads write their workspaces on every right-hand side; without the
+        padding the end of one could share a cache line with the start of the next one malloc
+        placed after it, and the two cores would fight over that line."""
         ws = getattr(self._local, "ws", None)
         if ws is None:
-            ws = self._local.ws = C.create_string_buffer(self.ws_size)
+            buf = C.create_string_buffer(self.ws_size + 256)
+            ws = (C.addressof(buf) + 64 + 63) // 64 * 64
+            self._local.ws_buffer = buf
+            self._local.ws = ws
         return ws
 
     def options(self, strict_entry=True, friction=None, rtol=None, atol=None):
@@ -295,7 +302,7 @@ class CompiledEngine:
             ns = max([len(self.model.desc["sections"][sn]["state"]) for sn in self.sections] + [1])
             raw = ((C.c_double * ns)(), (C.c_double * self.np)(), (C.c_double * ns)(), (C.c_double * (ns * ns))())
             views = tuple(np.frombuffer(r) for r in raw)
-            b = self._local.buf = (raw, tuple(C.addressof(r) for r in raw), views, C.addressof(self.workspace()))
+            b = self._local.buf = (raw, tuple(C.addressof(r) for r in raw), views, self.workspace())
         return b
 
     def map(self, section_name, s, p_start, P=None, leaps=1, monodromy=False, strict_entry=True,
@@ -411,11 +418,34 @@ class CompiledEngine:
         if threads == 1:
             run(0, n)
         else:
-            # 8 chunks a thread, taken in turn: maps that end early (a fall, a miss) leave no
-            # thread idle while another still has half of the points
-            bounds = np.linspace(0, n, 8 * threads + 1).astype(int)
-            with ThreadPoolExecutor(threads) as pool:
-                list(pool.map(lambda k: run(bounds[k], bounds[k + 1]), range(len(bounds) - 1)))
+            # guided self-scheduling: a free thread takes half its share of what is left (at least
+            # 8 points), so chunks start large (little Python between the C calls) and end small
+            # (no thread idles while another finishes a big chunk; maps that end early, a fall or a
+            # miss, are balanced the same way). The calling thread is one of the workers.
+            lock = threading.Lock()
+            state = {"next": 0, "error": None}
+
+            def worker():
+                try:
+                    while True:
+                        with lock:
+                            lo = state["next"]
+                            if lo >= n or state["error"] is not None:
+                                return
+                            hi = min(n, lo + max(8, (n - lo) // (2 * threads)))
+                            state["next"] = hi
+                        run(lo, hi)
+                except BaseException as exc:           # re-raised in the caller below
+                    state["error"] = exc
+
+            helpers = [threading.Thread(target=worker, daemon=True) for _ in range(threads - 1)]
+            for t in helpers:
+                t.start()
+            worker()
+            for t in helpers:
+                t.join()
+            if state["error"] is not None:
+                raise state["error"]
         return out, [self.outcomes[c] for c in codes]
 
 
