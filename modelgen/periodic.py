@@ -30,21 +30,62 @@ def _wrap_outputs(v, idx):
     return v
 
 
-def _functions_of_phase(desc, phase):
-    """(function name, indices of its outputs that are periodic coordinates) to check."""
+def _functions_of_phase(desc, functions, phase):
+    """(function name, indices of its outputs that are periodic coordinates) to check: every
+    function of the phase's state (right-hand side, bias, mass matrix, kinematics, energy,
+    contact forces, motor, ...), its guards and their Jacobians, its resets (their outputs in the
+    target phase's state) and the extractions of its sections."""
     periodic = {c["name"] for c in desc["coordinates"] if c.get("period")}
-    out = [(f"{phase}_rhs", []), (f"{phase}_mass_matrix", []), (f"{phase}_contact_force", []),
-           (f"{phase}_motor", [])]
+    out = []
+    for f in sorted(functions):
+        if not (f.startswith(phase + "_") and functions[f].n_in() == 2 and functions[f].name_in(0) == "x"):
+            continue
+        if f == f"{phase}_base":          # the base coordinates themselves (then their rates)
+            wrap = [i for i, c in enumerate(desc["coordinates"]) if c.get("period")]
+        elif f == f"{phase}_kinematics":  # per body x, y, vx, vy, angle, angular rate: the angles
+            wrap = list(range(4, functions[f].nnz_out(0), 6))
+        else:
+            wrap = []
+        out.append((f, wrap))
     for g, gd in desc["guards"].items():
         if gd["phase"] == phase:
-            out.append((f"guard_{g}", []))
+            out += [(f"guard_{g}", []), (f"guard_{g}_jac", [])]
             if g in desc["resets"] and gd["next"] is not None:
                 target = desc["phases"][gd["next"]]["state"]
                 out.append((f"reset_{g}", [i for i, n in enumerate(target) if n in periodic]))
+                out.append((f"reset_{g}_jac", []))
     for s, sd in desc["sections"].items():
         if sd["phase"] == phase:
             out.append((f"section_{s}_from_state", [i for i, n in enumerate(sd["state"]) if n in periodic]))
     return out
+
+
+def _compare(spec, cname, fname, phase, a, b, wrap_idx):
+    for va, vb in zip(a, b):
+        va = _wrap_outputs(np.array(va).ravel(), wrap_idx)
+        vb = _wrap_outputs(np.array(vb).ravel(), wrap_idx)
+        both = np.isfinite(va) & np.isfinite(vb)
+        if np.any(np.isfinite(va) != np.isfinite(vb)):
+            raise SpecError(f"{spec.path.name}: coordinates.{cname}.periodic: {fname} is finite at "
+                            f"{cname} and not at {cname} + 2 pi (phase {phase})")
+        d = np.abs(va[both] - vb[both])
+        if d.size and np.max(d - TOL * (1 + np.abs(va[both]))) > 0:
+            raise SpecError(
+                f"{spec.path.name}: coordinates.{cname}.periodic: {fname} changes by {float(np.max(d)):.3g} "
+                f"when {cname} grows by 2 pi (phase {phase}); {cname} and {cname} + 2 pi must be the same "
+                f"configuration, so {cname} may enter only through sin and cos")
+
+
+def _sample_params(spec, p0, rng):
+    """Parameters around the defaults (zero defaults moved off zero), inside their ranges."""
+    p = p0 * rng.uniform(0.8, 1.2, len(p0)) + (p0 == 0) * rng.uniform(0.0, 0.1, len(p0))
+    for i, prm in enumerate(spec.parameters):
+        lo, hi = prm.range.get("low"), prm.range.get("high")
+        if lo is not None and p[i] < lo:
+            p[i] = p0[i]
+        if hi is not None and p[i] > hi:
+            p[i] = p0[i]
+    return p
 
 
 def check_periodic_coordinates(spec: Spec, functions: dict, desc: dict) -> None:
@@ -59,29 +100,31 @@ def check_periodic_coordinates(spec: Spec, functions: dict, desc: dict) -> None:
             if cname not in pd["state"]:
                 continue
             k = pd["state"].index(cname)
-            for fname, wrap_idx in _functions_of_phase(desc, phase):
+            for fname, wrap_idx in _functions_of_phase(desc, functions, phase):
                 f = functions.get(fname)
                 if f is None:
                     continue
                 for _ in range(SAMPLES):
                     x = rng.uniform(-1.0, 1.0, f.size1_in(0))
-                    p = p0 * rng.uniform(0.8, 1.2, len(p0)) + (p0 == 0) * rng.uniform(0.0, 0.1, len(p0))
+                    p = _sample_params(spec, p0, rng)
                     x2 = x.copy()
                     x2[k] += 2 * math.pi
-                    a, b = f.call([x, p]), f.call([x2, p])
-                    for va, vb in zip(a, b):
-                        va = _wrap_outputs(np.array(va).ravel(), wrap_idx)
-                        vb = _wrap_outputs(np.array(vb).ravel(), wrap_idx)
-                        both = np.isfinite(va) & np.isfinite(vb)
-                        if np.any(np.isfinite(va) != np.isfinite(vb)):
-                            raise SpecError(f"{spec.path.name}: coordinates.{cname}.periodic: {fname} is finite at "
-                                            f"{cname} and not at {cname} + 2 pi (phase {phase})")
-                        d = np.abs(va[both] - vb[both])
-                        if d.size and np.max(d - TOL * (1 + np.abs(va[both]))) > 0:
-                            raise SpecError(
-                                f"{spec.path.name}: coordinates.{cname}.periodic: {fname} changes by "
-                                f"{float(np.max(d)):.3g} when {cname} grows by 2 pi (phase {phase}); a periodic "
-                                f"coordinate may enter the equations only through sin and cos")
+                    _compare(spec, cname, fname, phase, f.call([x, p]), f.call([x2, p]), wrap_idx)
                 checked += 1
+        # the embeddings of sections: a section point a turn on is the state a turn on
+        for sname, sd in desc["sections"].items():
+            if cname not in sd["state"]:
+                continue
+            f = functions[f"section_{sname}_to_state"]
+            state = desc["phases"][sd["phase"]]["state"]
+            wrap_idx = [i for i, n in enumerate(state) if n in periodic]
+            k = sd["state"].index(cname)
+            for _ in range(SAMPLES):
+                s = rng.uniform(-1.0, 1.0, f.size1_in(0))
+                p = _sample_params(spec, p0, rng)
+                s2 = s.copy()
+                s2[k] += 2 * math.pi
+                _compare(spec, cname, f"section_{sname}_to_state", sd["phase"], f.call([s, p]), f.call([s2, p]),
+                         wrap_idx)
         if not checked:
             raise SpecError(f"{spec.path.name}: coordinates.{cname}.periodic: no phase has {cname} in its state")

@@ -2,8 +2,8 @@
 section points a full turn apart are the same point.
 
 Independent references: a spec whose equations depend on theta other than through sin and cos
-of theta (a guard on theta itself, a body at 1.1 theta) must be refused (a term linear in theta
-in a position is not: only its rate enters the equations); the DSAC's Lagrangian sees theta only through sin and cos
+of theta (a guard on theta itself, a body at 1.1 theta, a position linear in theta) must be
+refused; the DSAC's Lagrangian sees theta only through sin and cos
 (App B), so its declaration must pass; a map from (theta + 2 pi, ...) is the map from theta
 shifted by 2 pi (the same configuration)."""
 from __future__ import annotations
@@ -32,7 +32,7 @@ def _variant(tmp_path, old, new, name="variant"):
     ('phase = "flight"\nexpr = "x - d_wall"', 'phase = "flight"\nexpr = "x - d_wall + 0.01*l1*theta"', "guard_impact"),
     # a body placed at an angle that is not 2 pi periodic in theta (1.1 theta)
     ('com = ["x + l1*sin(theta) - b2*sin(theta + phi)"', 'com = ["x + l1*sin(theta) - b2*sin(1.1*theta + phi)"',
-     "flight_rhs"),
+     "flight_"),
 ])
 def test_a_coordinate_the_equations_see_directly_cannot_be_periodic(tmp_path, old, new, culprit):
     spec = _variant(tmp_path, old, new)
@@ -70,10 +70,13 @@ def test_dsac_release_points_a_turn_apart_are_one_point_and_map_alike():
     assert np.allclose(sorted(np.abs(o2.multipliers)), sorted(np.abs(o.multipliers)), atol=1e-7)
 
 
-def test_a_position_linear_in_theta_is_still_periodic_in_the_equations(tmp_path):
-    """theta enters a position linearly, so the Lagrangian holds theta_dot and a constant
-    gravity torque only: the equations are 2 pi periodic and the declaration passes."""
+def test_a_position_linear_in_theta_is_a_different_configuration(tmp_path):
+    """theta entering a position linearly leaves the equations of motion 2 pi periodic (only its
+    rate and a constant gravity torque enter), but the body is higher a turn on: not the same
+    configuration, so the declaration is refused, naming the kinematics."""
     spec = _variant(tmp_path, 'com = ["x + b1*sin(theta)", "y - b1*cos(theta)"]',
                     'com = ["x + b1*sin(theta)", "y - b1*cos(theta) + 0.01*b1*theta"]')
-    files = render_model(spec)
-    assert b'"period": 6.283185307179586' in files["model.json"]
+    with pytest.raises(SpecError) as err:
+        render_model(spec)
+    assert "coordinates.theta.periodic" in str(err.value)
+    assert any(w in str(err.value) for w in ("_energy", "_kinematics"))
