@@ -233,8 +233,10 @@ def run_bench(repeats=20):
         out["batch_maps_per_s"] = n / tn
         out["batch_speedup_vs_one_core"] = ratio
         out["batch_speedup_spread"] = spread
+        # two threads against two processes (on a machine with more cores the all-core batch
+        # would be compared with a two-process ceiling)
         out["two_process_speedup"], out["batch_vs_two_processes"] = _process_ceiling(
-            eng, S, P, lambda: batch_map(m, sec, S, P))
+            eng, S, P, lambda: eng.batch_map("release", S, P, threads=2))
         out["map_speedup_vs_scipy"] = out["scipy_map_us"] / out["compiled_map_us"]
     else:
         out["compiled_map_us"] = None

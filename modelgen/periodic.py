@@ -61,6 +61,8 @@ def _functions_of_phase(desc, functions, phase):
 
 
 def _compare(spec, cname, fname, phase, a, b, wrap_idx):
+    """Raise when b differs from a; return how many finite values were compared."""
+    compared = 0
     for va, vb in zip(a, b):
         va = _wrap_outputs(np.array(va).ravel(), wrap_idx)
         vb = _wrap_outputs(np.array(vb).ravel(), wrap_idx)
@@ -69,11 +71,29 @@ def _compare(spec, cname, fname, phase, a, b, wrap_idx):
             raise SpecError(f"{spec.path.name}: coordinates.{cname}.periodic: {fname} is finite at "
                             f"{cname} and not at {cname} + 2 pi (phase {phase})")
         d = np.abs(va[both] - vb[both])
+        compared += int(d.size)
         if d.size and np.max(d - TOL * (1 + np.abs(va[both]))) > 0:
             raise SpecError(
                 f"{spec.path.name}: coordinates.{cname}.periodic: {fname} changes by {float(np.max(d)):.3g} "
                 f"when {cname} grows by 2 pi (phase {phase}); {cname} and {cname} + 2 pi must be the same "
                 f"configuration, so {cname} may enter only through sin and cos")
+    return compared
+
+
+def _enough(spec, cname, fname, finite_samples):
+    # a function that is NaN at (nearly) every sample state has not been checked at all
+    if finite_samples < SAMPLES // 4:
+        raise SpecError(f"{spec.path.name}: coordinates.{cname}.periodic: {fname} is finite at only "
+                        f"{finite_samples} of {SAMPLES} sample states, too few to check the declaration")
+
+
+def _state_sample(functions, phase, p, n, rng):
+    """A state of the phase at the model's own scales (<phase>_state_scale), not in SI units."""
+    sc = functions.get(f"{phase}_state_scale")
+    scale = np.abs(np.array(sc(p)).ravel()) if sc is not None else np.ones(n)
+    if scale.size < n:
+        scale = np.r_[scale, np.ones(n - scale.size)]
+    return rng.uniform(-1.0, 1.0, n) * scale[:n]
 
 
 def _sample_params(spec, p0, rng):
@@ -104,12 +124,14 @@ def check_periodic_coordinates(spec: Spec, functions: dict, desc: dict) -> None:
                 f = functions.get(fname)
                 if f is None:
                     continue
+                finite = 0
                 for _ in range(SAMPLES):
-                    x = rng.uniform(-1.0, 1.0, f.size1_in(0))
                     p = _sample_params(spec, p0, rng)
+                    x = _state_sample(functions, phase, p, f.size1_in(0), rng)
                     x2 = x.copy()
                     x2[k] += 2 * math.pi
-                    _compare(spec, cname, fname, phase, f.call([x, p]), f.call([x2, p]), wrap_idx)
+                    finite += _compare(spec, cname, fname, phase, f.call([x, p]), f.call([x2, p]), wrap_idx) > 0
+                _enough(spec, cname, fname, finite)
                 checked += 1
         # the embeddings of sections: a section point a turn on is the state a turn on
         for sname, sd in desc["sections"].items():
@@ -119,12 +141,19 @@ def check_periodic_coordinates(spec: Spec, functions: dict, desc: dict) -> None:
             state = desc["phases"][sd["phase"]]["state"]
             wrap_idx = [i for i, n in enumerate(state) if n in periodic]
             k = sd["state"].index(cname)
+            box = functions.get(f"section_{sname}_search_box")
+            finite = 0
             for _ in range(SAMPLES):
-                s = rng.uniform(-1.0, 1.0, f.size1_in(0))
                 p = _sample_params(spec, p0, rng)
+                if box is not None:
+                    lo, hi = (np.array(v).ravel() for v in box(p))
+                    s = lo + (hi - lo) * rng.uniform(0.0, 1.0, lo.size)
+                else:
+                    s = rng.uniform(-1.0, 1.0, f.size1_in(0))
                 s2 = s.copy()
                 s2[k] += 2 * math.pi
-                _compare(spec, cname, f"section_{sname}_to_state", sd["phase"], f.call([s, p]), f.call([s2, p]),
-                         wrap_idx)
+                finite += _compare(spec, cname, f"section_{sname}_to_state", sd["phase"], f.call([s, p]),
+                                   f.call([s2, p]), wrap_idx) > 0
+            _enough(spec, cname, f"section_{sname}_to_state", finite)
         if not checked:
             raise SpecError(f"{spec.path.name}: coordinates.{cname}.periodic: no phase has {cname} in its state")

@@ -442,8 +442,13 @@ class CompiledEngine:
             for t in helpers:
                 t.start()
             worker()
-            for t in helpers:
-                t.join()
+            try:
+                for t in helpers:
+                    t.join()
+            except BaseException as exc:      # Ctrl-C while waiting: the helpers stop after their chunk
+                state["error"] = exc
+                for t in helpers:
+                    t.join()
             if state["error"] is not None:
                 raise state["error"]
         return out, [self.outcomes[c] for c in codes]

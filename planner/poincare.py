@@ -69,7 +69,7 @@ class Section:
 
     def diff(self, a, b):
         """a - b (rows: the last axis is the section state), the clock and the periodic
-        coordinates taken to the nearest difference in (-period/2, period/2]."""
+        coordinates taken to the nearest difference in [-period/2, period/2)."""
         d = np.array(np.asarray(a, float) - np.asarray(b, float))
         wraps = self.periodic + ([(self.angle_index, self.period)] if self.angle_index is not None else [])
         for i, P in wraps:

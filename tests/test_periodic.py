@@ -29,6 +29,8 @@ def _variant(tmp_path, old, new, name="variant"):
 
 @pytest.mark.parametrize("old, new, culprit", [
     # a guard that fires at a value of theta itself (not of sin/cos theta)
+    ('phase = "flight"\nexpr = "x - d_wall"', 'phase = "flight"\nexpr = "x - d_wall + 0.1*theta*sqrt(d_wall**2 - x**2)"',
+     "guard_impact"),      # defined only between the walls: the samples must be real states
     ('phase = "flight"\nexpr = "x - d_wall"', 'phase = "flight"\nexpr = "x - d_wall + 0.01*l1*theta"', "guard_impact"),
     # a body placed at an angle that is not 2 pi periodic in theta (1.1 theta)
     ('com = ["x + l1*sin(theta) - b2*sin(theta + phi)"', 'com = ["x + l1*sin(theta) - b2*sin(1.1*theta + phi)"',
