@@ -157,6 +157,26 @@ class Chart:
         S = np.atleast_2d(np.asarray(S, float))
         return S[:, self.keep_index]
 
+    @property
+    def periodic(self):
+        """(chart column, period) of the kept coordinates the spec declares periodic."""
+        return [(j, P) for j, i in enumerate(self.keep_index) for (k, P) in self.section.periodic if k == i]
+
+    def into(self, C, grid):
+        """Chart points with their periodic coordinates moved by whole periods into
+        [grid.lo, grid.lo + period): a leg a turn on lies in the cell of the same configuration."""
+        C = np.array(np.atleast_2d(C), dtype=float)
+        for j, P in self.periodic:
+            C[:, j] = grid.lo[j] + np.mod(C[:, j] - grid.lo[j], P)
+        return C
+
+    def diff(self, A, B):
+        """A - B in chart coordinates, periodic ones to the nearest difference."""
+        d = np.array(np.asarray(A, float) - np.asarray(B, float))
+        for j, P in self.periodic:
+            d[..., j] = (d[..., j] + P / 2) % P - P / 2
+        return d
+
     def guard_at(self, S, p):
         """Guard values at section points (rows of S), one parameter vector p: one CasADi call
         of guard(to_state(s, p), p), mapped over the rows with p passed once."""
@@ -314,7 +334,7 @@ def _cell_map_of(item, ok, r, res, k, maps):
     engine = "none"
     if len(r):
         engine = res.engine
-        img = grid.index(chart.project(res.images[k:k + len(r)]))
+        img = grid.index(chart.into(chart.project(res.images[k:k + len(r)]), grid))
         for i, o, c in zip(np.nonzero(ok)[0], res.outcomes[k:k + len(r)], img):
             if o != "completed":
                 outcomes[o] = outcomes.get(o, 0) + 1
@@ -370,7 +390,7 @@ def detect_period(chart, orbit_pts, tol, max_period=8):
     """Smallest q with the last iterate within tol (per chart coordinate) of the one q before."""
     C = chart.project(orbit_pts)
     for q in range(1, max_period + 1):
-        if len(C) > q and np.all(np.abs(C[-1] - C[-1 - q]) <= tol):
+        if len(C) > q and np.all(np.abs(chart.diff(C[-1], C[-1 - q])) <= tol):
             return q
     return None
 
@@ -417,9 +437,9 @@ def check_groups(chart: Chart, p, cm: CellMap, iterations=60, strict_entry=True,
             notes[k] = f"the true map does not settle to a period <= {max_period} in {iterations} iterations"
             continue
         # merge: an attractor already found with this point on its orbit
-        ck = chart.project(tr[-1:])[0]
+        ck = chart.into(chart.project(tr[-1:]), grid)[0]
         same = [a for a in attractors if a.period == q and
-                np.min(np.max(np.abs(a.chart_points - ck) / grid.cell, axis=1)) < 0.5]
+                np.min(np.max(np.abs(chart.diff(a.chart_points, ck)) / grid.cell, axis=1)) < 0.5]
         if same:
             same[0].groups.append(k)
             continue
@@ -435,13 +455,13 @@ def check_groups(chart: Chart, p, cm: CellMap, iterations=60, strict_entry=True,
             notes[k] = f"the period-{q} orbit is unstable (max |multiplier| {orb.max_abs_multiplier:.3f})"
             continue
         pts = np.array(orb.points)
-        cp = chart.project(pts)
+        cp = chart.into(chart.project(pts), grid)
         if np.any(grid.index(cp) < 0):
             spurious.append(k)
             notes[k] = "outside_region: the true attractor lies outside the region"
             continue
         same = [a for a in attractors if a.period == orb.period and
-                np.min(np.max(np.abs(a.chart_points - cp[0]) / grid.cell, axis=1)) < 1e-3]
+                np.min(np.max(np.abs(chart.diff(a.chart_points, cp[0])) / grid.cell, axis=1)) < 1e-3]
         if same:
             same[0].groups.append(k)
             continue

@@ -337,7 +337,7 @@ def cell_edges(tg, passive_reading="mapped"):
         k = 0
         for s, d in passive:
             q = s.attractor["period"]
-            mapped[(s.id, d.id)] = tg.chart.project(res.images[k:k + q])
+            mapped[(s.id, d.id)] = tg.chart.into(tg.chart.project(res.images[k:k + q]), tg.grid)
             k += q
     for s, d, kind in cands:
         pts = mapped[(s.id, d.id)] if (s.id, d.id) in mapped else np.asarray(s.attractor["chart_points"])
@@ -413,7 +413,8 @@ def simulated_edges(tg, leaps=40, scheduler=None, workers=None, cache=None, root
             if not ok:
                 continue
             att = np.asarray(d.attractor["chart_points"])
-            near = np.array([np.min(np.max(np.abs(att - np.asarray(c)) / half, axis=1)) <= 1.0 for c in path])
+            near = np.array([np.min(np.max(np.abs(tg.chart.diff(att, np.asarray(c))) / half, axis=1)) <= 1.0
+                             for c in path])
             if not near[-1]:
                 continue
             first = len(near) - int(np.argmin(near[::-1])) if not np.all(near) else 0

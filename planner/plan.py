@@ -181,7 +181,7 @@ class Runner:
 def _near(tg, node, s):
     att = np.asarray(node.attractor["chart_points"])
     c = tg.chart.project(np.atleast_2d(s))[0]
-    return bool(np.min(np.max(np.abs(att - c) / (0.5 * tg.grid.cell), axis=1)) <= 1.0)
+    return bool(np.min(np.max(np.abs(tg.chart.diff(att, c)) / (0.5 * tg.grid.cell), axis=1)) <= 1.0)
 
 
 def simulate_path(tg, path, settle=3, max_leaps=60):

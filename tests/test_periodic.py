@@ -82,3 +82,20 @@ def test_a_position_linear_in_theta_is_a_different_configuration(tmp_path):
         render_model(spec)
     assert "coordinates.theta.periodic" in str(err.value)
     assert any(w in str(err.value) for w in ("_energy", "_kinematics"))
+
+
+def test_cell_mapping_charts_put_a_leg_a_turn_on_in_the_same_cell():
+    from climb.planner.cellmap import Chart, Grid, detect_period
+    from climb.planner.model import load_model
+    m = load_model("dsac")
+    chart = Chart(m, "release")
+    assert chart.periodic == [(0, 2 * np.pi)]            # theta is the chart's first column
+    grid = Grid([0.0, -12.0], [1.0, 0.0], (10, 12))
+    pts = np.array([[0.43, -2.4, 3.5]])
+    turned = pts + np.array([[2 * np.pi, 0, 0]])
+    back = pts - np.array([[4 * np.pi, 0, 0]])
+    cells = [int(grid.index(chart.into(chart.project(q), grid))[0]) for q in (pts, turned, back)]
+    assert cells[0] >= 0 and cells == [cells[0]] * 3
+    # an orbit whose leg turns over once a leap is period 1 in the chart
+    orbit = np.array([pts[0] + np.array([2 * np.pi * k, 0, 0]) for k in range(6)])
+    assert detect_period(chart, orbit, np.array([1e-9, 1e-9])) == 1
