@@ -133,6 +133,25 @@ def check_periodic_coordinates(spec: Spec, functions: dict, desc: dict) -> None:
                     finite += _compare(spec, cname, fname, phase, f.call([x, p]), f.call([x2, p]), wrap_idx) > 0
                 _enough(spec, cname, fname, finite)
                 checked += 1
+            # the nondimensional right-hand side (angles keep their scale of 1 there)
+            f = functions.get(f"{phase}_rhs_nd")
+            scale_f = functions.get(f"{phase}_state_scale")
+            to_groups = functions.get("params_to_groups")
+            if f is not None and scale_f is not None and to_groups is not None:
+                finite = 0
+                for _ in range(SAMPLES):
+                    p = _sample_params(spec, p0, rng)
+                    scale = np.array(scale_f(p)).ravel()
+                    if not scale[k] > 0:
+                        break
+                    xhat = _state_sample(functions, phase, p, f.size1_in(0), rng) / np.where(scale > 0, scale, 1)
+                    x2 = xhat.copy()
+                    x2[k] += 2 * math.pi / scale[k]
+                    gr = np.array(to_groups(p)).ravel()
+                    finite += _compare(spec, cname, f"{phase}_rhs_nd", phase, f.call([xhat, gr]), f.call([x2, gr]),
+                                       []) > 0
+                else:
+                    _enough(spec, cname, f"{phase}_rhs_nd", finite)
         # the embeddings of sections: a section point a turn on is the state a turn on
         for sname, sd in desc["sections"].items():
             if cname not in sd["state"]:
