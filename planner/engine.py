@@ -194,7 +194,6 @@ class CompiledEngine:
         f["counters"].argtypes = [C.c_void_p, C.POINTER(C.c_long)]
         self._local = threading.local()
         self._options: dict = {}
-        self._option_address: dict = {}     # map()'s look-up; the Options objects stay in _options
         self._sections = {sn: (k, len(model.desc["sections"][sn]["state"])) for k, sn in enumerate(self.sections)}
         self.event_log = EVENT_LOG
 
@@ -327,10 +326,7 @@ class CompiledEngine:
             if P.size != rows * self.np:
                 raise ModelError(f"model {self.name} has {self.np} parameters")
             Pa = P.ctypes.data
-        okey = (strict_entry, friction, rtol, atol, _hybrid.MAX_STEPS_PER_PHASE)
-        oaddr = self._option_address.get(okey)
-        if oaddr is None:
-            oaddr = self._option_address[okey] = C.addressof(self.options(strict_entry, friction, rtol, atol))
+        oaddr = C.addressof(self.options(strict_entry, friction, rtol, atol))
         rc = self._map(wsa, oaddr, si, sa, pa, Pa, rows, int(leaps), oa, ma if monodromy else None)
         out = ov[:ns].copy()
         mono = mv[:ns * ns].reshape(ns, ns, order="F").copy() if monodromy else None
