@@ -29,10 +29,10 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     from climb.bench import careful_scipy_dsac
-    from climb.planner.continuation import continue_branch, model_problem
-    from climb.planner.model import load_model
-    from climb.planner.poincare import find_fixed_point
-    from climb.planner.sweep import orbit_diagram
+    from climb.planner.analysis.continuation import continue_branch, model_problem
+    from climb.planner.sim.model import load_model
+    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.analysis.sweep import orbit_diagram
 
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10.0})
@@ -60,8 +60,8 @@ def main(argv=None):
     per_map = t_sweep / (V * N * L)
     full_est = t_sweep * 200 / V
 
-    from climb.planner.lyapunov import lyapunov_spectrum, section_step
-    from climb.planner.poincare import Section
+    from climb.planner.analysis.lyapunov import lyapunov_spectrum, section_step
+    from climb.planner.sim.poincare import Section
     sec = Section(m, "release")
     t_ly = {}
     for eng_name in ("auto", "casadi"):

@@ -24,8 +24,8 @@ import numpy as np
 
 def scipy_map_seconds(repeats=5):
     from climb.bench import CASE, careful_scipy_dsac
-    from climb.planner.model import load_model
-    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sim.model import load_model
+    from climb.planner.sim.poincare import find_fixed_point
     m = load_model("dsac")
     p = m.with_params(CASE)
     s = np.array(find_fixed_point(m, "release", p).points[0])
@@ -44,9 +44,9 @@ def main():
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--only", choices=("parkourbot", "dsac"))
     args = ap.parse_args()
-    from climb.planner.cellmap import parse_grid
-    from climb.planner.graph import build_graph
-    from climb.planner.model import load_model
+    from climb.planner.planning.cellmap import parse_grid
+    from climb.planner.planning.graph import build_graph
+    from climb.planner.sim.model import load_model
 
     t_scipy = scipy_map_seconds()
     print(f"one scipy DSAC map (baseline, this run): {t_scipy * 1e3:.1f} ms")

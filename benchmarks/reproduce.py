@@ -9,8 +9,8 @@ import warnings
 import numpy as np
 
 warnings.simplefilter("ignore")
-from climb.planner.model import load_model  # noqa: E402
-from climb.planner.poincare import NoOrbit, Section, find_fixed_point, poincare_map  # noqa: E402
+from climb.planner.sim.model import load_model  # noqa: E402
+from climb.planner.sim.poincare import NoOrbit, Section, find_fixed_point, poincare_map  # noqa: E402
 
 DEG = math.pi / 180
 
@@ -121,7 +121,7 @@ def dsac_locus_figure(path="docs/figures/dsac_multiplier_locus.png", I1=1e-3):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from climb.planner.continuation import continue_orbit
+    from climb.planner.analysis.continuation import continue_orbit
     m = load_model("dsac")
     p = m.with_params({"I1": I1, "omega": 8.0})
     branch = continue_orbit(m, "release", p, "omega", 8.0, stop=27.0, steps=38)

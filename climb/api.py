@@ -6,8 +6,8 @@
     robot.draw(gait, "dsac_gait.png", leaps=4)       # a paper-quality figure
 
 Everything here is a thin layer: the parameters are checked by Model.with_params (names,
-groups, ranges), gaits come from planner.accuracy.find_verified_fixed_point, figures from
-planner.plots. Errors are the same one-line exceptions as the CLI's (docs/errors.md).
+groups, ranges), gaits come from planner.sim.accuracy.find_verified_fixed_point, figures from
+planner.figures.trajectory. Errors are the same one-line exceptions as the CLI's (docs/errors.md).
 """
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from climb.planner.accuracy import DEFAULT_ATOL, DEFAULT_RTOL, find_verified_fixed_point
-from climb.planner.model import Model, load_model
-from climb.planner.poincare import Orbit, Section, orbit_to_dict, poincare_map
+from climb.planner.sim.accuracy import DEFAULT_ATOL, DEFAULT_RTOL, find_verified_fixed_point
+from climb.planner.sim.model import Model, load_model
+from climb.planner.sim.poincare import Orbit, Section, orbit_to_dict, poincare_map
 
 __all__ = ["Robot", "load"]
 
@@ -62,7 +62,7 @@ class Robot:
 
     def draw(self, what, path: str, leaps: int = 4, title: str | None = None) -> str:
         """Figure of an Orbit (simulated over `leaps` periods) or of a trajectory, saved to path."""
-        from climb.planner.plots import plot_trajectory
+        from climb.planner.figures.trajectory import plot_trajectory
         if isinstance(what, Orbit):
             sec = Section(self.model, what.section)
             traj = poincare_map(self.model, sec, what.points[0], self.p, leaps=leaps * what.period,

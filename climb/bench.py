@@ -189,9 +189,9 @@ def _process_ceiling(eng, S, P, many, rounds=7):
 
 
 def run_bench(repeats=20):
-    from climb.planner.batch import batch_map, compiled_engine
-    from climb.planner.model import load_model
-    from climb.planner.poincare import Section, find_fixed_point, poincare_map
+    from climb.planner.sim.batch import batch_map, compiled_engine
+    from climb.planner.sim.model import load_model
+    from climb.planner.sim.poincare import Section, find_fixed_point, poincare_map
 
     m = load_model("dsac")
     p = m.with_params(CASE)

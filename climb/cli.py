@@ -37,8 +37,8 @@ EXIT_CODES = {
 
 def exit_code_for(exc_type) -> int:
     """The exit code main() gives an exception class (CliError carries its own)."""
-    from climb.planner.accuracy import AccuracyError
-    from climb.planner.poincare import NoOrbit
+    from climb.planner.sim.accuracy import AccuracyError
+    from climb.planner.sim.poincare import NoOrbit
     if issubclass(exc_type, AccuracyError):
         return EXIT_NOT_VERIFIED
     if issubclass(exc_type, NoOrbit):
@@ -133,7 +133,7 @@ def cmd_derive(args):
 
 
 def cmd_params(args):
-    from climb.planner.model import load_model
+    from climb.planner.sim.model import load_model
     m = load_model(args.model)
     p = m.with_params(_settings(args.set))
     g = m.groups(p)
@@ -155,7 +155,7 @@ def cmd_params(args):
 
 def _summary(model):
     """Text summary of a model's derived equations (for the main job)."""
-    from climb.planner.model import load_model
+    from climb.planner.sim.model import load_model
     m = load_model(model)
     lines = [f"{m.desc['title']} ({model}): {', '.join(m.desc['phases'])} phases; "
              f"equations in generated/{model}/equations.md"]
@@ -176,10 +176,10 @@ def cmd_run(args):
 
     from climb.modelgen.emit import write_model
     from climb.modelgen.spec import model_names
-    from climb.planner.model import load_model
-    from climb.planner.plots import plot_trajectory
-    from climb.planner.accuracy import find_verified_fixed_point as find_fixed_point
-    from climb.planner.poincare import NoOrbit, poincare_map
+    from climb.planner.sim.model import load_model
+    from climb.planner.figures.trajectory import plot_trajectory
+    from climb.planner.sim.accuracy import find_verified_fixed_point as find_fixed_point
+    from climb.planner.sim.poincare import NoOrbit, poincare_map
 
     t = time.perf_counter()
     for name in model_names():
@@ -235,11 +235,11 @@ def _run_plan(out):
     from pathlib import Path
 
     import climb.planner as planner_pkg
-    from climb.planner.graph import build_graph
-    from climb.planner.model import load_model
-    from climb.planner.plan import parse_node, plan_sequence
-    from climb.planner.plan_plots import plot_run
-    from climb.planner.terrain import load_terrain
+    from climb.planner.planning.graph import build_graph
+    from climb.planner.sim.model import load_model
+    from climb.planner.planning.plan import parse_node, plan_sequence
+    from climb.planner.figures.planning import plot_run
+    from climb.planner.planning.terrain import load_terrain
 
     t = time.perf_counter()
     m = load_model("parkourbot")
@@ -266,7 +266,7 @@ def _run_plan(out):
 
 
 def orbit_section(m, name):
-    from climb.planner.poincare import Section
+    from climb.planner.sim.poincare import Section
     return Section(m, name)
 
 
@@ -295,7 +295,7 @@ def _guesses(args):
 
 
 def _model_and_params(args):
-    from climb.planner.model import load_model
+    from climb.planner.sim.model import load_model
     m = load_model(args.model)
     settings, controls = _split_controls(m, _settings(args.set))
     p = m.with_params(settings)
@@ -318,8 +318,8 @@ def _default_section(m, name):
 
 
 def cmd_fixed_point(args):
-    from climb.planner.accuracy import AccuracyError, find_verified_fixed_point
-    from climb.planner.poincare import NoOrbit, orbit_to_dict
+    from climb.planner.sim.accuracy import AccuracyError, find_verified_fixed_point
+    from climb.planner.sim.poincare import NoOrbit, orbit_to_dict
     m, p, controls = _model_and_params(args)
     section = _default_section(m, args.section)
     period = args.period
@@ -357,15 +357,15 @@ def cmd_simulate(args):
     if args.model == "dtar":
         return _simulate_dtar(args)
     import numpy as np
-    from climb.planner.poincare import Section, poincare_map
-    from climb.planner.plots import plot_trajectory
+    from climb.planner.sim.poincare import Section, poincare_map
+    from climb.planner.figures.trajectory import plot_trajectory
     m, p, controls = _model_and_params(args)
     section = Section(m, _default_section(m, args.section))
     guesses = _guesses(args)
     if guesses:
         s0 = np.array(guesses[0], dtype=float)
     else:
-        from climb.planner.poincare import default_guesses
+        from climb.planner.sim.poincare import default_guesses
         starts = default_guesses(m, section, p)
         if not starts:
             raise CliError(f"no point of the {section.name} section's search box completes a single map of "
@@ -393,7 +393,7 @@ def cmd_simulate(args):
                           for seg in tr.segments]}
     if args.friction is None:
         # the section points' accuracy: an independent error-controlled re-integration
-        from climb.planner.accuracy import verify_simulation
+        from climb.planner.sim.accuracy import verify_simulation
         out["accuracy"] = verify_simulation(m, section, s0, p, pts, tr.outcome, args.leaps, controls=controls,
                                             changes=changes, strict_entry=not args.thesis_contact,
                                             rtol=args.rtol, atol=args.atol)
@@ -424,8 +424,8 @@ def cmd_simulate(args):
 
 
 def _dtar_params(args):
-    from climb.planner import dtar
-    from climb.planner.model import parse_value
+    from climb.planner.dtar import conditions as dtar
+    from climb.planner.sim.model import parse_value
     out = {}
     for k, v in _settings(args.set).items():
         if k not in dtar.PARAMETERS:
@@ -435,7 +435,7 @@ def _dtar_params(args):
 
 
 def cmd_dtar(args):
-    from climb.planner import dtar
+    from climb.planner.dtar import conditions as dtar
     params = _dtar_params(args)
     if args.map:
         names = [n.strip() for n in args.map.split(",")]
@@ -460,9 +460,9 @@ def cmd_dtar(args):
 
 
 def _simulate_dtar(args):
-    from climb.planner import dtar_sim
+    from climb.planner.dtar import simulation as dtar_sim
     params = _dtar_params(args)
-    from climb.planner import dtar
+    from climb.planner.dtar import conditions as dtar
     res = dtar_sim.simulate_placements(params)
     if args.plot:
         dtar_sim.plot_simulation(res, args.plot)
@@ -505,8 +505,8 @@ def cmd_audit(args):
 
 # -- compiled engine (issue 8): export-c ---------------------------------------------------
 def cmd_export_c(args):
-    from climb.planner.export import export_c
-    from climb.planner.model import load_model
+    from climb.planner.export.c_package import export_c
+    from climb.planner.sim.model import load_model
     m = load_model(args.model)
     if m.desc.get("phases") is None:
         raise CliError(f"model {m.name} has no phases")
@@ -546,7 +546,7 @@ def cmd_bench(args):
 
 # -- nonlinear analysis (issue 10): continue, sweep, reproduce ------------------------------
 def _range(text, what, step=False):
-    from climb.planner.model import ModelError, parse_value
+    from climb.planner.sim.model import ModelError, parse_value
     parts = text.split(":")
     try:
         vals = [parse_value(what, v) for v in parts]      # SI values; angles also as 30deg
@@ -566,7 +566,7 @@ def _range(text, what, step=False):
 
 
 def _param_value(m, p, name):
-    from climb.planner.model import ModelError
+    from climb.planner.sim.model import ModelError
     if name in m.param_names:
         return float(p[m.param_index(name)])
     if name in m.group_names:
@@ -576,9 +576,9 @@ def _param_value(m, p, name):
 
 
 def cmd_continue(args):
-    from climb.planner.continuation import branches_to_dict, continue_branch, model_problem
-    from climb.planner.poincare import NoOrbit
-    from climb.planner.progress import Progress
+    from climb.planner.analysis.continuation import branches_to_dict, continue_branch, model_problem
+    from climb.planner.sim.poincare import NoOrbit
+    from climb.planner.sim.progress import Progress
     m, p, controls = _model_and_params(args)
     section = _default_section(m, args.section)
     lo, hi = sorted(_range(args.range, "--range"))
@@ -596,7 +596,7 @@ def cmd_continue(args):
     if args.param2:
         _param_value(m, p, args.param2)
         lo2, hi2 = sorted(_range(args.range2, "--range2"))
-    from climb.planner.model import parse_value
+    from climb.planner.sim.model import parse_value
     at_values = [parse_value('--at', v) for v in (args.at or [])]
     try:
         pb, z0, lam0 = model_problem(m, section, p, args.param, period=args.period, guesses=_guesses(args),
@@ -606,7 +606,7 @@ def cmd_continue(args):
                                              progress=bar)
         d = branches_to_dict(m.name, args.param, branches, bifs, state_names=pb.section.state_names)
         if args.param2:
-            from climb.planner.bifurcation import continue_curve, crossing, curve_to_dict
+            from climb.planner.analysis.bifurcation import continue_curve, crossing, curve_to_dict
             located = [b for b in bifs if b.type in ("period_doubling", "fold") and b.period == args.period]
             if not located:
                 raise CliError(f"no period doubling or fold of the period-{args.period} branch in "
@@ -623,7 +623,7 @@ def cmd_continue(args):
     except NoOrbit as exc:
         raise CliError(str(exc), code=3, payload={"error": str(exc)} if args.json else None) from None
     if args.plot:
-        from climb.planner.analysis_plots import plot_branches
+        from climb.planner.figures.analysis import plot_branches
         plot_branches(d, args.plot)
         print(f"figure: {args.plot}", file=sys.stderr)
     if args.json:
@@ -654,8 +654,8 @@ def cmd_continue(args):
 def cmd_sweep(args):
     import numpy as np
 
-    from climb.planner.progress import Progress
-    from climb.planner.sweep import initial_conditions, orbit_diagram, sweep_to_dict
+    from climb.planner.sim.progress import Progress
+    from climb.planner.analysis.sweep import initial_conditions, orbit_diagram, sweep_to_dict
     m, p, controls = _model_and_params(args)
     if controls:
         raise CliError("sweep does not take per-leg _L/_R controls yet")
@@ -671,7 +671,7 @@ def cmd_sweep(args):
     values = np.arange(lo, hi + step * 1e-9, step)
     if len(values) > 100000:
         raise CliError(f"--range gives {len(values)} values; use a larger STEP")
-    from climb.planner.poincare import Section
+    from climb.planner.sim.poincare import Section
     sec = Section(m, section)
     guesses = _guesses(args) or []
     for g in guesses:
@@ -687,7 +687,7 @@ def cmd_sweep(args):
                                     progress=bar)
     d = sweep_to_dict(m.name, args.param, pts, engine=engine, state_names=sec.state_names)
     if args.plot:
-        from climb.planner.analysis_plots import plot_sweep
+        from climb.planner.figures.analysis import plot_sweep
         plot_sweep(d, args.plot)
         print(f"figure: {args.plot}", file=sys.stderr)
     if args.json:
@@ -707,7 +707,7 @@ def cmd_sweep(args):
               + (f" (lost: {lost})" if lost else ""))
 
 def cmd_reproduce(args):
-    from climb.planner.gallery import ENTRIES, build_gallery
+    from climb.planner.figures.gallery import ENTRIES, build_gallery
     only = None
     if args.only:
         only = [x.strip() for x in args.only.split(",")]
@@ -752,9 +752,9 @@ def _region(text, ndim):
 
 
 def _graph_from_args(args):
-    from climb.planner.cellmap import Chart, parse_grid
-    from climb.planner.graph import build_graph
-    from climb.planner.model import load_model
+    from climb.planner.planning.cellmap import Chart, parse_grid
+    from climb.planner.planning.graph import build_graph
+    from climb.planner.sim.model import load_model
     m = load_model(args.model)
     section = _default_section(m, args.section)
     keep = [k.strip() for k in args.chart.split(",")] if args.chart else None
@@ -777,7 +777,7 @@ def _graph_from_args(args):
 def _graph_plots(tg, folder, plan_path=None):
     import os
 
-    from climb.planner.plan_plots import plot_basins, plot_graph
+    from climb.planner.figures.planning import plot_basins, plot_graph
     os.makedirs(folder, exist_ok=True)
     return [plot_basins(tg, os.path.join(folder, f"{tg.model.name}_basins.png")),
             plot_graph(tg, os.path.join(folder, f"{tg.model.name}_graph.png"), plan_path)]
@@ -823,9 +823,9 @@ def cmd_graph(args):
 
 
 def cmd_plan(args):
-    from climb.planner.graph import load_graph
-    from climb.planner.plan import parse_node, plan, plan_sequence
-    from climb.planner.terrain import load_terrain
+    from climb.planner.planning.graph import load_graph
+    from climb.planner.planning.plan import parse_node, plan, plan_sequence
+    from climb.planner.planning.terrain import load_terrain
     if args.graph:
         tg = load_graph(args.graph)
         if tg.model.name != args.model:
@@ -849,7 +849,7 @@ def cmd_plan(args):
     if args.plot and pl.found:
         import os
 
-        from climb.planner.plan_plots import plot_run
+        from climb.planner.figures.planning import plot_run
         os.makedirs(os.path.dirname(os.path.abspath(args.plot)), exist_ok=True)
         d["plots"] = [plot_run(tg, pl, args.plot, seq)] + _graph_plots(tg, os.path.dirname(os.path.abspath(args.plot)),
                                                                        pl.path)

@@ -2,7 +2,7 @@
 
 A base coordinate declared `periodic = true` (an angle) says that theta and theta + 2 pi are
 the same configuration, so section points that differ by 2 pi in it are the same point
-(planner.poincare.Section.diff): a leg that turns over once per leap is a period-1 gait, and
+(planner.sim.poincare.Section.diff): a leg that turns over once per leap is a period-1 gait, and
 orbit diagrams and period detection do not see a drift of 2 pi as a new point. That is only
 true when the equations see the angle through sin and cos alone, so it is not taken on trust:
 every derived function of every phase whose state holds the coordinate (right-hand side, mass

@@ -35,7 +35,7 @@ def full(request):
 # -- generated models (planner side: no sympy) ----------------------------------------
 @lru_cache(maxsize=None)
 def model(name):
-    from climb.planner.model import load_model
+    from climb.planner.sim.model import load_model
     return load_model(name)
 
 

@@ -21,7 +21,7 @@ def test_api_example_runs_as_documented(tmp_path, monkeypatch):
     # the documented settings reached the model: A = 40 deg, I1 and omega as set
     assert robot.params["A"] == math.radians(40) and robot.params["I1"] == 1e-3 and robot.params["omega"] == 10
     # an independent check of the orbit: one event-located map of its point returns to it
-    from climb.planner.poincare import Section, poincare_map
+    from climb.planner.sim.poincare import Section, poincare_map
     m = model("dsac")
     r = poincare_map(m, Section(m, "release"), gait.points[0], robot.p)
     assert r.ok and np.max(np.abs(Section(m, "release").diff(r.s, gait.points[0]))) < 1e-8

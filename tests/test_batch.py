@@ -1,4 +1,4 @@
-"""planner.batch: many section maps in one call, whichever engine runs them."""
+"""planner.sim.batch: many section maps in one call, whichever engine runs them."""
 import numpy as np
 import pytest
 
@@ -7,7 +7,7 @@ from test_poincare import orbit
 
 @pytest.mark.parametrize("name", ["dsac", "parkourbot"])
 def test_batch_maps_the_shooting_fixed_point_onto_itself(name):
-    from climb.planner.batch import batch_map
+    from climb.planner.sim.batch import batch_map
     m, p, sec, _c, o = orbit(name)
     s = o.points[0]
     # the fixed point (from Newton on the shooting system), a NaN point, and the fixed point under
@@ -23,8 +23,8 @@ def test_batch_maps_the_shooting_fixed_point_onto_itself(name):
 
 
 def test_batch_rejects_wrong_point_width_and_engine():
-    from climb.planner.batch import batch_map
-    from climb.planner.model import ModelError
+    from climb.planner.sim.batch import batch_map
+    from climb.planner.sim.model import ModelError
     m, p, sec, _c, o = orbit("dsac")
     with pytest.raises(ModelError, match="3 values"):
         batch_map(m, sec, np.zeros((2, 2)), p)

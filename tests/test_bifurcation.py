@@ -1,4 +1,4 @@
-"""Two-parameter continuation of bifurcations (planner.bifurcation) against independent sources.
+"""Two-parameter continuation of bifurcations (planner.analysis.bifurcation) against independent sources.
 
 * the doubling curve of x -> r x (1 - x) + mu, known in closed form: x = (1 + r) / 2r,
   mu = x - r x (1 - x); its crossing of r = 3.2 located against the formula;
@@ -14,14 +14,14 @@ from conftest import model
 
 
 def _shifted_logistic(mu):
-    from climb.planner.continuation import MapProblem
+    from climb.planner.analysis.continuation import MapProblem
     return MapProblem(lambda x, r: r * x * (1 - x) + mu, lambda x, r: np.array([[r * (1 - 2 * x[0])]]),
                       lambda x, r: x * (1 - x))
 
 
 def test_doubling_curve_of_the_shifted_logistic_map():
-    from climb.planner.bifurcation import continue_curve, crossing
-    from climb.planner.continuation import continue_branch
+    from climb.planner.analysis.bifurcation import continue_curve, crossing
+    from climb.planner.analysis.continuation import continue_branch
     _b, bifs = continue_branch(_shifted_logistic(0.0), np.array([0.6]), 2.5, 2.5, 3.3, switch=False)
     (pd,) = [b for b in bifs if b.type == "period_doubling"]
     holder = {}
@@ -43,8 +43,8 @@ def test_doubling_curve_of_the_shifted_logistic_map():
 
 
 def test_dsac_doubling_curve_in_omega_and_amplitude_matches_one_parameter_location():
-    from climb.planner.bifurcation import continue_curve
-    from climb.planner.continuation import continue_branch, model_problem
+    from climb.planner.analysis.bifurcation import continue_curve
+    from climb.planner.analysis.continuation import continue_branch, model_problem
     m = model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 25.5})
     pb, z0, lam0 = model_problem(m, "release", p, "omega", guesses=[[0.4339, -4.71, 3.50]])

@@ -8,11 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from climb.planner.batch import batch_map
-from climb.planner.cellmap import (CellMap, Chart, Grid, basins, cell_map, check_groups, erode, margin_at,
+from climb.planner.sim.batch import batch_map
+from climb.planner.planning.cellmap import (CellMap, Chart, Grid, basins, cell_map, check_groups, erode, margin_at,
                                    parse_grid, unravel)
-from climb.planner.model import ModelError
-from climb.planner.poincare import find_fixed_point
+from climb.planner.sim.model import ModelError
+from climb.planner.sim.poincare import find_fixed_point
 
 
 def test_unravel_finds_the_cycles_of_a_hand_built_pointer_graph():
@@ -148,7 +148,7 @@ def test_lifting_no_chart_points_or_only_rootless_ones_gives_nan_rows(dsac):
     that and crashed); points with no release root lift to NaN rows."""
     p = dsac.with_params({"I1": 1e-3, "omega": 8, "A": 1.02, "d_wall": 0.05})
     chart = Chart(dsac, "release")
-    from climb.planner.cellmap import _wrap_rows
+    from climb.planner.planning.cellmap import _wrap_rows
     assert chart.lift(np.zeros((0, 2)), p).shape == (0, 3)
     nan_rows = np.full((2, 3), np.nan)
     assert np.all(np.isnan(_wrap_rows(chart.section, nan_rows)))
@@ -162,8 +162,8 @@ def test_a_shooting_iterate_with_a_nan_duration_is_a_failed_iterate_not_a_crash(
     # duration, and PhaseFlow.flow_jac raised a bare ValueError (int(floor(NaN))) out of
     # find_fixed_point; now the iterate has a non-finite residual, the solver fails, and the
     # NoOrbit reason says why
-    from climb.planner.integrate import phase_flow
-    from climb.planner.poincare import Section, Shooting, _sequence_of, poincare_map
+    from climb.planner.sim.integrate import phase_flow
+    from climb.planner.sim.poincare import Section, Shooting, _sequence_of, poincare_map
     p = slip.with_params({"alpha0": "70deg"})
     orb = find_fixed_point(slip, "apex", p, guesses=[[0.945]])
     sec = Section(slip, "apex")

@@ -47,7 +47,7 @@ def test_user_spec_derives_and_loads(tmp_path):
     spec.write_text(PENDULUM)
     rc, out, err = climb("derive", str(spec), "--out", str(tmp_path / "gen"))
     assert rc == 0, err
-    from climb.planner.model import load_model
+    from climb.planner.sim.model import load_model
     m = load_model("pendulum", root=tmp_path / "gen")
     p = m.default_params()
     th, thd = 0.7, -1.3

@@ -1,5 +1,5 @@
 """Pseudo-arclength continuation, bifurcation location and branch switching
-(planner.continuation) against independent sources.
+(planner.analysis.continuation) against independent sources.
 
 * analytic maps with known bifurcations: the logistic map's doubling at 3 and its period-2
   points (roots of r^2 x^2 - r (r + 1) x + r + 1), the period-4 doubling at 1 + sqrt 6, the fold of x + lambda - x^2 at 0, the
@@ -27,7 +27,7 @@ PY = sys.executable
 
 
 def _map(f, df, dfl, period=1):
-    from climb.planner.continuation import MapProblem
+    from climb.planner.analysis.continuation import MapProblem
     return MapProblem(f, df, dfl, period)
 
 
@@ -37,7 +37,7 @@ def logistic():
 
 
 def test_logistic_doubling_location_criticality_and_period_two_branch():
-    from climb.planner.continuation import continue_branch
+    from climb.planner.analysis.continuation import continue_branch
     branches, bifs = continue_branch(logistic(), np.array([0.6]), 2.5, 2.5, 3.5)
     pd = [b for b in bifs if b.type == "period_doubling" and b.period == 1]
     assert len(pd) == 1
@@ -67,7 +67,7 @@ def test_logistic_doubling_location_criticality_and_period_two_branch():
 
 
 def test_fold_located_and_branch_turns():
-    from climb.planner.continuation import continue_branch
+    from climb.planner.analysis.continuation import continue_branch
     pb = _map(lambda x, l: x + l - x ** 2, lambda x, l: np.array([[1 - 2 * x[0]]]), lambda x, l: np.ones(1))
     branches, bifs = continue_branch(pb, np.array([0.5]), 0.25, -0.5, 0.5, switch=False)
     folds = [b for b in bifs if b.type == "fold"]
@@ -79,7 +79,7 @@ def test_fold_located_and_branch_turns():
 
 
 def test_neimark_sacker_of_the_delayed_logistic_map():
-    from climb.planner.continuation import continue_branch
+    from climb.planner.analysis.continuation import continue_branch
     pb = _map(lambda x, l: np.array([x[1], l * x[1] * (1 - x[0])]),
               lambda x, l: np.array([[0.0, 1.0], [-l * x[1], l * (1 - x[0])]]),
               lambda x, l: np.array([0.0, x[1] * (1 - x[0])]))
@@ -94,7 +94,7 @@ def test_neimark_sacker_of_the_delayed_logistic_map():
 
 @pytest.mark.parametrize("sign,expected", [(+1, "supercritical"), (-1, "subcritical")])
 def test_doubling_criticality_of_the_normal_forms(sign, expected):
-    from climb.planner.continuation import continue_branch
+    from climb.planner.analysis.continuation import continue_branch
     pb = _map(lambda x, l: -(1 + l) * x + sign * x ** 3, lambda x, l: np.array([[-(1 + l) + 3 * sign * x[0] ** 2]]),
               lambda x, l: -x)
     branches, bifs = continue_branch(pb, np.zeros(1), -0.2, -0.2, 0.2)
@@ -110,12 +110,12 @@ def test_doubling_criticality_of_the_normal_forms(sign, expected):
 @lru_cache(maxsize=None)
 def dsac_doubling():
     """The DSAC period-1 branch at I1 = 1e-3 continued over omega in [24.5, 27], no switching."""
-    from climb.planner.continuation import continue_branch, model_problem
+    from climb.planner.analysis.continuation import continue_branch, model_problem
     m = model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10})
     pb, z0, lam0 = model_problem(m, "release", p, "omega", guesses=[DSAC_GUESS])
     # start near the doubling from the orbit continued there (a short natural-parameter walk)
-    from climb.planner.continuation import continue_orbit
+    from climb.planner.analysis.continuation import continue_orbit
     walk = continue_orbit(m, "release", p, "omega", 10.0, stop=25.0, steps=6)
     pb, z0, lam0 = model_problem(m, "release", m.with_params({"omega": 25.0}, base=p), "omega",
                                  guesses=[walk[-1][1].points[0]])
@@ -124,7 +124,7 @@ def dsac_doubling():
 
 
 def _fd_jacobian(m, sec, s, p, h=1e-6):
-    from climb.planner.poincare import poincare_map
+    from climb.planner.sim.poincare import poincare_map
     n = len(s)
     J = np.zeros((n, n))
     for j in range(n):
@@ -147,7 +147,7 @@ def test_dsac_doubling_located_against_finite_difference_multipliers():
     # on either side (1e-4 away) the finite-difference multiplier straddles -1
     crit = []
     for dw in (-1e-3, 1e-3):
-        from climb.planner.poincare import find_fixed_point
+        from climb.planner.sim.poincare import find_fixed_point
         o = find_fixed_point(m, "release", m.with_params({"omega": w + dw}, base=p), guesses=[s])
         mu = np.linalg.eigvals(_fd_jacobian(m, pb.section, o.points[0], m.with_params({"omega": w + dw}, base=p)))
         crit.append(mu[np.argmin(np.abs(mu + 1))].real)
@@ -155,7 +155,7 @@ def test_dsac_doubling_located_against_finite_difference_multipliers():
 
 
 def test_dsac_forward_iteration_on_both_sides_of_the_doubling():
-    from climb.planner.poincare import poincare_map
+    from climb.planner.sim.poincare import poincare_map
     m, p, pb, branches, bifs = dsac_doubling()
     w = [b for b in bifs if b.type == "period_doubling"][0].value
     near = {}
@@ -181,7 +181,7 @@ def test_dsac_forward_iteration_on_both_sides_of_the_doubling():
 
 
 def test_dsac_branch_is_the_orbit_found_by_shooting():
-    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sim.poincare import find_fixed_point
     m, p, pb, branches, bifs = dsac_doubling()
     q = branches[0].points[len(branches[0].points) // 2]
     o = find_fixed_point(m, "release", m.with_params({"omega": q.value}, base=p), guesses=[q.orbit.points[0]])
@@ -233,7 +233,7 @@ def test_cli_continue_bad_input_is_one_line(argv, needle):
     ("parkourbot", "touchdown", {}, "zeta0_hat", [-0.4555, -0.1347]),            # guard and reset only
 ])
 def test_parameter_column_by_ad_matches_central_difference(name, section, settings, param, guess):
-    from climb.planner.continuation import model_problem
+    from climb.planner.analysis.continuation import model_problem
     m = model(name)
     pb, z0, lam0 = model_problem(m, section, m.with_params(settings), param, guesses=[guess])
     exact = pb.dlambda(z0, lam0)

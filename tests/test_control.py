@@ -1,4 +1,4 @@
-"""Per-leap feedback (planner.control): the ParkourBot's closed-loop height control of Sec 5.4
+"""Per-leap feedback (planner.analysis.control): the ParkourBot's closed-loop height control of Sec 5.4
 (a PI law on the energy input zeta0_hat at each touch-down, holding 55 cm, Fig 5.11-5.12).
 
 Independent evidence: the input the integral action settles on is the jump-in-place input,
@@ -17,7 +17,7 @@ DRAG = {"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770}
 
 
 def _setup():
-    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sim.poincare import find_fixed_point
     m = model("parkourbot")
     p = m.with_params(DRAG)
     o = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS])
@@ -25,8 +25,8 @@ def _setup():
 
 
 def test_pi_height_control_holds_55_cm_at_the_jump_in_place_input():
-    from climb.planner.control import PID, closed_loop
-    from climb.planner.poincare import find_fixed_point
+    from climb.planner.analysis.control import PID, closed_loop
+    from climb.planner.sim.poincare import find_fixed_point
     m, p, o = _setup()
 
     def climb(u):
@@ -43,7 +43,7 @@ def test_pi_height_control_holds_55_cm_at_the_jump_in_place_input():
 
 
 def test_open_loop_at_the_default_input_keeps_climbing():
-    from climb.planner.control import closed_loop
+    from climb.planner.analysis.control import closed_loop
     m, p, o = _setup()
     run = closed_loop(m, "touchdown", o.points[0], p, lambda y: 0.93, leaps=40)
     assert run.outcome == "completed"

@@ -1,4 +1,4 @@
-"""Tests of planner.dtar / planner.dtar_sim against the thesis (Chapter 4), hand
+"""Tests of planner.dtar.conditions / planner.dtar.simulation against the thesis (Chapter 4), hand
 computations and analytic limits.  Default run: well under a minute on 2 cores.
 Long runs: ``pytest --full``.
 """
@@ -9,8 +9,8 @@ import os
 import numpy as np
 import pytest
 
-from climb.planner import dtar as D
-from climb.planner import dtar_sim as S
+from climb.planner.dtar import conditions as D
+from climb.planner.dtar import simulation as S
 
 # Table 4.1, straight-tube column, typed in again here (independent of DEFAULTS)
 W, H, DW, MU, m, E, M, LE, OM, G = (0.013, 0.008, 0.0135, 0.5, 0.0005, 0.0013,

@@ -1,4 +1,4 @@
-"""The compiled hybrid engine (generated/<model>/<model>_engine.c via planner.engine) against
+"""The compiled hybrid engine (generated/<model>/<model>_engine.c via planner.sim.engine) against
 independent sources:
 
 * the scipy event-located simulator of test_hybrid (RefSim: solve_ivp DOP853 at rtol 1e-12 with
@@ -31,7 +31,7 @@ CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2", "-c"]
 
 
 def engine(m):
-    from climb.planner.engine import load_engine
+    from climb.planner.sim.engine import load_engine
     eng = load_engine(m)
     assert eng is not None, "the compiled engine did not build (is a C compiler installed?)"
     return eng
@@ -42,7 +42,7 @@ def gait3(name):
     """(model, params, Section, s*, x0) of the stable period-1 gaits of dsac, parkourbot, slip."""
     if name in ("dsac", "parkourbot"):
         return gait(name)
-    from climb.planner.poincare import Section, find_fixed_point
+    from climb.planner.sim.poincare import Section, find_fixed_point
     m, p = slip_params()
     o = find_fixed_point(m, "apex", p, guesses=[[0.95]])
     sec = Section(m, "apex")
@@ -90,7 +90,7 @@ def test_engine_compiles_strict_c99(name, cc_flags, tmp_path):
 
 @pytest.mark.parametrize("name", ["dsac", "parkourbot", "slip"])
 def test_twenty_leaps_compiled_casadi_scipy_agree(name):
-    from climb.planner.hybrid import Simulator
+    from climb.planner.sim.hybrid import Simulator
     m, p, sec, s, x0 = gait3(name)
     outcome, ce = c_events(m, x0, sec.phase, p, sec.guard, 20)
     tr = Simulator(m).simulate(x0, sec.phase, p, stop_guard=sec.guard, stops=20, record=False)
@@ -111,7 +111,7 @@ def test_twenty_leaps_compiled_casadi_scipy_agree(name):
 def test_recorded_samples_lie_on_the_scipy_trajectory(name):
     """poincare_map(record=True) samples every accepted step and 3 dense-output points inside it;
     each sample agrees with scipy's dense output of the same phase (RefSim) to 1e-9."""
-    from climb.planner.poincare import poincare_map
+    from climb.planner.sim.poincare import poincare_map
     m, p, sec, s, x0 = gait(name)
     r = poincare_map(m, sec, s, p, leaps=2, record=True)
     _ev, out, sols = RefSim(m).simulate(x0, sec.phase, p, sec.guard, 2)
@@ -145,7 +145,7 @@ def test_events_lie_on_their_guards_to_1e12_of_the_phase(name):
 
 @pytest.mark.parametrize("name", ["dsac", "parkourbot", "slip"])
 def test_monodromy_matches_finite_differences_and_casadi(name):
-    from climb.planner.poincare import monodromy, poincare_map
+    from climb.planner.sim.poincare import monodromy, poincare_map
     m, p, sec, s, _x = gait3(name)
     eng = engine(m)
     s1, oc, M = eng.map(sec.name, s, p, monodromy=True)
@@ -177,7 +177,7 @@ def test_outcomes_across_the_search_box_match_casadi(name, full):
     (never reached, fell back, zero-length stance, collapse, ...) and the same image."""
     from scipy.stats import qmc
 
-    from climb.planner.batch import batch_map
+    from climb.planner.sim.batch import batch_map
     m = model(name)
     p = slip_params()[1] if name == "slip_hopper" else (m.with_params({"I1": 1e-3, "omega": 10})
                                                         if name == "dsac" else m.default_params())
@@ -224,7 +224,7 @@ def test_dsac_never_reached_wall_and_start_on_takeoff_wall():
 
 
 def test_friction_cone_left_where_the_casadi_simulator_leaves_it():
-    from climb.planner.hybrid import Simulator
+    from climb.planner.sim.hybrid import Simulator
     m, p, sec, s, x0 = gait("dsac")
     for mu in (0.05, 1.0, 5.0):
         out, ce = c_events(m, x0, "flight", p, "release", 2, friction=mu)
@@ -238,7 +238,7 @@ def test_friction_cone_left_where_the_casadi_simulator_leaves_it():
 
 def test_lenient_contact_reading_matches_casadi():
     """strict_entry=False (the thesis's adhesive reading): a stance that starts pulling goes on."""
-    from climb.planner.hybrid import Simulator
+    from climb.planner.sim.hybrid import Simulator
     m, p, sec, s, _x = gait("dsac")
     x0 = _vec(sec.to_state(s * [1, -20, 1], p))
     out, ce = c_events(m, x0, "flight", p, "release", 1, strict_entry=False)
@@ -266,9 +266,9 @@ def test_dtar_flow_matches_scipy_over_its_timeout():
 
 def test_mass_matrix_not_positive_definite_in_both_engines():
     """Zero masses and inertias (singular), a negative inertia (indefinite): both engines name the
-    outcome of planner.integrate.mass_matrix_problem; a positive definite one completes."""
-    from climb.planner.batch import batch_map
-    from climb.planner.integrate import mass_matrix_problem
+    outcome of planner.sim.integrate.mass_matrix_problem; a positive definite one completes."""
+    from climb.planner.sim.batch import batch_map
+    from climb.planner.sim.integrate import mass_matrix_problem
     m, p, sec, s, x0 = gait("dsac")
     singular, indefinite = p.copy(), p.copy()
     for name in ("m1", "m2", "I1", "I2"):
@@ -299,7 +299,7 @@ def test_batch_threads_and_per_point_parameters():
 
 def test_fixed_point_from_the_compiled_newton_is_the_shooting_one():
     """find_fixed_point runs Newton on the compiled map; the CasADi shooting finds the same orbit."""
-    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sim.poincare import find_fixed_point
     m, p, sec, s, _x = gait("dsac")
     o = find_fixed_point(m, "release", p, guesses=[s + 1e-3], warmup=0)
     eng = engine(m)
@@ -310,8 +310,8 @@ def test_fixed_point_from_the_compiled_newton_is_the_shooting_one():
 
 _BUILD = """
 import sys
-from climb.planner.model import load_model
-from climb.planner.engine import load_engine
+from climb.planner.sim.model import load_model
+from climb.planner.sim.engine import load_engine
 eng = load_engine(load_model(sys.argv[1]))
 print("none" if eng is None else eng.lib_path)
 """
@@ -340,7 +340,7 @@ print(oc, *[repr(float(v)) for v in s1])
 def test_native_and_portable_builds_agree_and_a_refusing_compiler_gets_the_portable_one(tmp_path):
     """The machine-specific library (FMA, -march=native) and the portable one are cached apart
     and agree to rounding; a compiler that refuses the native flags still builds the portable
-    library (the fallback of planner.engine.build_library)."""
+    library (the fallback of planner.sim.engine.build_library)."""
     fake_cc = tmp_path / "cc-without-native"
     real = shutil.which("cc") or shutil.which("gcc")
     fake_cc.write_text(f"#!/bin/sh\nfor a in \"$@\"; do [ \"$a\" = -march=native ] && exit 1; done\nexec {real} \"$@\"\n")
@@ -363,7 +363,7 @@ def test_native_and_portable_builds_agree_and_a_refusing_compiler_gets_the_porta
 def test_no_compiler_warns_once_and_falls_back(tmp_path):
     code = _BUILD + """
 import numpy as np
-from climb.planner.batch import batch_map
+from climb.planner.sim.batch import batch_map
 m = load_model(sys.argv[1])
 r = batch_map(m, "apex", np.array([[0.95]]))
 print(r.engine)
@@ -382,8 +382,8 @@ def test_spec_with_a_ten_times_too_long_time_scale_is_still_accurate(tmp_path):
     error-controlled: the same spec gives the shipped model's orbit to its tolerance."""
     from climb.modelgen.emit import write_spec
     from climb.modelgen.spec import spec_path
-    from climb.planner.model import load_model
-    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sim.model import load_model
+    from climb.planner.sim.poincare import find_fixed_point
     text = spec_path("dsac").read_text()
     assert text.count('time = "1/omega"') == 1
     (tmp_path / "dsac.toml").write_text(text.replace('time = "1/omega"', 'time = "10/omega"'))

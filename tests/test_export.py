@@ -88,7 +88,7 @@ def test_dsac_bench_times_the_golden_work_and_refuses_a_wrong_answer(tmp_root):
 
 
 def test_dsac_poincare_maps_the_fixed_point_onto_itself(tmp_root):
-    from climb.planner.poincare import Section, find_fixed_point, poincare_map
+    from climb.planner.sim.poincare import Section, find_fixed_point, poincare_map
     out, _ = exported("dsac", tmp_root)
     m = model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10})
@@ -126,7 +126,7 @@ def test_bad_input_is_one_json_error_line(tmp_root, args, pattern):
 
 def test_outcome_of_a_map_that_never_reaches_the_wall(tmp_root):
     """Walls 2 m apart: the gait's leap never reaches the far one; the outcome, not an error; exit 1."""
-    from climb.planner.poincare import Section, poincare_map
+    from climb.planner.sim.poincare import Section, poincare_map
     out, _ = exported("dsac", tmp_root)
     r = subprocess.run([str(out / "dsac_poincare"), *DSAC_SET, "--set", "d_wall=1", "--point", "0.4708,-2.4174,3.4994"],
                        capture_output=True, text=True, timeout=60)

@@ -214,7 +214,7 @@ MAP_CASES = {"dsac": "release", "parkourbot": "touchdown", "slip_hopper": "apex"
 
 @st.composite
 def map_case(draw, name):
-    from climb.planner.model import in_range
+    from climb.planner.sim.model import in_range
     m = model(name)
     p = m.default_params().copy()
     for i, pd in enumerate(m.desc["parameters"]):
@@ -233,8 +233,8 @@ def map_case(draw, name):
 
 @pytest.mark.parametrize("name", sorted(MAP_CASES))
 def test_random_maps_give_an_image_or_a_named_outcome(name):
-    from climb.planner.batch import batch_map
-    from climb.planner.model import ModelError
+    from climb.planner.sim.batch import batch_map
+    from climb.planner.sim.model import ModelError
     m = model(name)
     known = _known_outcomes()
 

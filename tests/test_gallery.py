@@ -1,4 +1,4 @@
-"""`climb reproduce` (planner.gallery): the gallery is rebuilt from computed numbers.
+"""`climb reproduce` (planner.figures.gallery): the gallery is rebuilt from computed numbers.
 
 * two cheap entries rebuilt into a temporary folder: gallery.md names them with the thesis,
   the toolchain's numbers and a verdict; the ParkourBot entry's numbers are those of a direct
@@ -24,7 +24,7 @@ def _climb(*args, timeout=900):
 
 
 def test_reproduce_two_entries(tmp_path):
-    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sim.poincare import find_fixed_point
     r = _climb("reproduce", "--fast", "--only", "parkourbot_fig56,dtar_readings", "--out", str(tmp_path), "--json")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
@@ -42,7 +42,7 @@ def test_parkourbot_default_is_the_gallerys_drag_reading():
     # the captions call the drag reading (c_psi = 0, c_zeta_hat = c_t_hat = 0.4770) the spec's
     # default: the default parameters give its multiplier to the 4 printed digits, and the
     # torque reading one --set away does not (Fig 5.6 (a): 0.9007 printed)
-    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sim.poincare import find_fixed_point
     m = model("parkourbot")
     g = [-0.4555, -0.1347]
     drag = find_fixed_point(m, "touchdown", m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770}),
@@ -58,10 +58,10 @@ def test_prototype_search_confirms_its_attractor_independently():
     # Table 3.2's prototype (unilateral contact): the grid search's confirmed orbit is a fixed
     # point of the CasADi engine's map too, its max |mu| is exp of the largest Lyapunov
     # exponent (Benettin, 300 leaps), and no start ends on a period-2 gait
-    from climb.planner.batch import batch_map
-    from climb.planner.gallery import _prototype_search
-    from climb.planner.lyapunov import largest_exponent
-    from climb.planner.poincare import Section
+    from climb.planner.sim.batch import batch_map
+    from climb.planner.figures.gallery import _prototype_search
+    from climb.planner.analysis.lyapunov import largest_exponent
+    from climb.planner.sim.poincare import Section
     m = model("dsac")
     p = m.with_params(dict(m1=0.09, m2=0.3, l1=0.135, b1=0.13, b2=0.1, I1=2.5e-3, I2=1e-8, d_wall=0.08,
                            g=0.9807, omega=16.5, A=0.27))

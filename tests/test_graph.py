@@ -13,10 +13,10 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from climb.planner.graph import build_graph, load_graph, node_task
-from climb.planner.model import ModelError
-from climb.planner.poincare import find_fixed_point
-from climb.planner.tasks import Cache, run_tasks
+from climb.planner.planning.graph import build_graph, load_graph, node_task
+from climb.planner.sim.model import ModelError
+from climb.planner.sim.poincare import find_fixed_point
+from climb.planner.planning.tasks import Cache, run_tasks
 
 PK = {"zeta0_hat": 0.85}
 
@@ -117,9 +117,9 @@ def test_dask_local_cluster_gives_the_local_results(slip):
 def test_nodes_batched_together_get_the_results_of_one_at_a_time(dsac, monkeypatch):
     # basins_many maps all nodes' cells in a few shuffled, pipelined batch_map calls: each row is
     # mapped on its own, so every node's basins must equal those of a run with that node alone
-    import climb.planner.cellmap as cellmap
-    from climb.planner.cellmap import Chart
-    from climb.planner.graph import node_tasks
+    import climb.planner.planning.cellmap as cellmap
+    from climb.planner.planning.cellmap import Chart
+    from climb.planner.planning.graph import node_tasks
     chart = Chart(dsac, "release")
     tasks = []
     for a, d in ((1.02, 0.05), (1.8, 0.05), (1.28, 0.04)):
@@ -184,7 +184,7 @@ def test_a_write_that_fails_leaves_nothing_half_written(tmp_path, monkeypatch):
 
 
 def test_the_direct_passive_reading_tests_the_attractor_itself(pk_graph):
-    from climb.planner.graph import cell_edges
+    from climb.planner.planning.graph import cell_edges
     direct = cell_edges(pk_graph, "direct")
     for u in pk_graph.nodes:
         for v in pk_graph.nodes:

@@ -1,4 +1,4 @@
-"""Hybrid simulation (planner.hybrid) against independent sources.
+"""Hybrid simulation (planner.sim.hybrid) against independent sources.
 
 * a second hybrid simulator written here on scipy's solve_ivp (DOP853, rtol 1e-12,
   atol 1e-13) with terminal, directed events on the emitted guard functions and the
@@ -147,7 +147,7 @@ class RefSim:
 @lru_cache(maxsize=None)
 def gait(name):
     """(model, params, Section, s*, x0) of the stable period-1 gait of dsac / parkourbot."""
-    from climb.planner.poincare import Section, find_fixed_point
+    from climb.planner.sim.poincare import Section, find_fixed_point
     if name == "dsac":
         m = model("dsac")
         p = m.with_params(DSAC_SET)
@@ -165,7 +165,7 @@ def gait(name):
 @lru_cache(maxsize=None)
 def runs(name, leaps=20):
     """(planner trajectory, (ref events, ref outcome)) over `leaps` leaps of a gait."""
-    from climb.planner.hybrid import Simulator
+    from climb.planner.sim.hybrid import Simulator
     m, p, sec, s, x0 = gait(name)
     tr = Simulator(m).simulate(x0, sec.phase, p, stop_guard=sec.guard, stops=leaps, record=True)
     ev, out, _ = RefSim(m).simulate(x0, sec.phase, p, sec.guard, leaps)
@@ -207,7 +207,7 @@ def test_twenty_leaps_match_scipy_reference(name):
 
 @pytest.mark.parametrize("name", ["dsac", "parkourbot"])
 def test_cvodes_matches_scipy_and_rk(name):
-    from climb.planner.hybrid import Simulator
+    from climb.planner.sim.hybrid import Simulator
     m, p, sec, s, x0 = gait(name)
     tr_c = Simulator(m, "cvodes").simulate(x0, sec.phase, p, stop_guard=sec.guard, stops=3, record=False)
     tr, (ev, _out) = runs(name)
@@ -287,8 +287,8 @@ def test_parkourbot_touchdown_time_closed_form():
 
 def test_slip_apex_and_touchdown_times_closed_form():
     """SLIP: apex at t = y_dot/g after lift-off; touch-down at sqrt(2 (y_a - y_td)/g) after the apex."""
-    from climb.planner.hybrid import Simulator
-    from climb.planner.poincare import Section
+    from climb.planner.sim.hybrid import Simulator
+    from climb.planner.sim.poincare import Section
     m, p = slip_params()
     P = dict(zip(m.param_names, p))
     sec = Section(m, "apex")
@@ -318,7 +318,7 @@ def test_slip_apex_and_touchdown_times_closed_form():
 def test_random_section_states_match_scipy(name, full):
     """Section states around the gait (+-20 %): same events, times and outcome as scipy over
     3 leaps (4 states; 40 with --full)."""
-    from climb.planner.hybrid import Simulator
+    from climb.planner.sim.hybrid import Simulator
     m, p, sec, s, x0 = gait(name)
     r = np.random.default_rng(11)
     n = 40 if full else 4
@@ -338,7 +338,7 @@ def test_random_section_states_match_scipy(name, full):
 # 5. outcomes, not crashes
 # ======================================================================================
 def _both(m, x0, phase, p, stop_guard, stops=1, friction=None):
-    from climb.planner.hybrid import Simulator
+    from climb.planner.sim.hybrid import Simulator
     tr = Simulator(m).simulate(x0, phase, p, stop_guard=stop_guard, stops=stops, record=False, friction=friction)
     ev, out, _ = RefSim(m).simulate(x0, phase, p, stop_guard, stops)
     return tr, ev, out
@@ -371,7 +371,7 @@ def test_fell_back_tiny_omega_matches_scipy():
     """Tiny omega (0.05 rad/s, motor off): the tip leaves the take-off wall and comes back
     at t = 1.42 s (scipy), inside planner's first fixed step (1/(12 omega) = 1.67 s)."""
     m = model("dsac")
-    from climb.planner.poincare import Section
+    from climb.planner.sim.poincare import Section
     sec = Section(m, "release")
     p = m.with_params({"I1": 1e-3, "omega": 0.05, "A": 0.0})
     x0 = _vec(sec.to_state([0.47, -1.0, 3.5], p))
@@ -413,7 +413,7 @@ def test_left_friction_cone():
     cone is left later, where |lambda_t| = mu |lambda_n| (the normal force vanishes at release
     while the tangential one does not, so every finite cone is left before release)."""
     m, p, sec, s, x0 = gait("dsac")
-    from climb.planner.hybrid import Simulator
+    from climb.planner.sim.hybrid import Simulator
     tr = Simulator(m).simulate(x0, "flight", p, stop_guard="release", stops=2, record=False, friction=0.05)
     assert tr.outcome == "left_friction_cone", tr.message
     ev = tr.events[-1]

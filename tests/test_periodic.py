@@ -52,8 +52,8 @@ def test_periodic_is_for_angles_of_the_base_coordinates(tmp_path):
 
 
 def test_dsac_release_points_a_turn_apart_are_one_point_and_map_alike():
-    from climb.planner.model import load_model
-    from climb.planner.poincare import Section, find_fixed_point, poincare_map
+    from climb.planner.sim.model import load_model
+    from climb.planner.sim.poincare import Section, find_fixed_point, poincare_map
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10.0})
     sec = Section(m, "release")
@@ -85,8 +85,8 @@ def test_a_position_linear_in_theta_is_a_different_configuration(tmp_path):
 
 
 def test_cell_mapping_charts_put_a_leg_a_turn_on_in_the_same_cell():
-    from climb.planner.cellmap import Chart, Grid, detect_period
-    from climb.planner.model import load_model
+    from climb.planner.planning.cellmap import Chart, Grid, detect_period
+    from climb.planner.sim.model import load_model
     m = load_model("dsac")
     chart = Chart(m, "release")
     assert chart.periodic == [(0, 2 * np.pi)]            # theta is the chart's first column

@@ -14,10 +14,10 @@ import sys
 import networkx as nx
 import pytest
 
-from climb.planner.graph import build_graph, load_graph
-from climb.planner.model import ModelError
-from climb.planner.plan import plan, plan_path, plan_sequence, parse_node, weight_function
-from climb.planner.terrain import load_terrain, parse_terrain
+from climb.planner.planning.graph import build_graph, load_graph
+from climb.planner.sim.model import ModelError
+from climb.planner.planning.plan import plan, plan_path, plan_sequence, parse_node, weight_function
+from climb.planner.planning.terrain import load_terrain, parse_terrain
 
 PY = sys.executable
 PK = {"zeta0_hat": 0.85}
@@ -231,7 +231,7 @@ def test_sec_6_1_step_down_with_a_real_drop(slip, tmp_path):
 def test_sec_6_1_energy_window_by_direct_simulation(slip, E, fails):
     # below E = 1677.9 J the 69.1429 deg gait survives a real 2 cm drop; inside the window it fails
     # on the first leap over the lower ground (the apex falls below touch-down height)
-    from climb.planner.poincare import Section, find_fixed_point, poincare_map
+    from climb.planner.sim.poincare import Section, find_fixed_point, poincare_map
     p = slip.with_params({"alpha0": "69.1429deg", "E": E})
     orb = find_fixed_point(slip, "apex", p, guesses=[[0.945]], warmup=0)
     assert -1 < orb.multipliers[0].real < 0          # Fig 6.4a: stable on level ground

@@ -1,4 +1,4 @@
-"""Poincare maps, fixed points and multipliers (planner.poincare) against independent sources.
+"""Poincare maps, fixed points and multipliers (planner.sim.poincare) against independent sources.
 
 * exact monodromy vs central finite differences of the section map (DSAC release 3x3,
   ParkourBot touch-down 2x2, ParkourBot period-2 with alternating controls, SLIP apex 1-D);
@@ -35,7 +35,7 @@ PK2_CONTROLS = [{"zeta0_hat": 0.87, "psi0": 30 * DEG}, {"zeta0_hat": 0.90, "psi0
 @lru_cache(maxsize=None)
 def orbit(name):
     """(model, params, section, controls, Orbit)."""
-    from climb.planner.poincare import Section, find_fixed_point
+    from climb.planner.sim.poincare import Section, find_fixed_point
     if name == "dsac":
         m = model("dsac")
         p = m.with_params(DSAC_SET)
@@ -56,14 +56,14 @@ def orbit(name):
         m = model("slip_hopper")
         p = m.with_params(PRINTED_G)
         # root by bracketing (independent of the shooting), quantities from orbit_at
-        from climb.planner.poincare import orbit_at
+        from climb.planner.sim.poincare import orbit_at
         sec = Section(m, "apex")
         return m, p, sec, None, orbit_at(m, sec, np.array([_slip_default_root()]), p)
     raise KeyError(name)
 
 
 def P(name, s):
-    from climb.planner.poincare import poincare_map
+    from climb.planner.sim.poincare import poincare_map
     m, p, sec, controls, o = orbit(name)
     r = poincare_map(m, sec, np.asarray(s, float), p, leaps=o.period, controls=controls)
     assert r.ok, r.message
@@ -142,7 +142,7 @@ def test_slip_apex_slope_stable_at_68_deg():
 def test_slip_thesis_defaults_have_no_stable_apex_orbit_near_1m():
     """With the printed g = 0.98 m/s^2 the map moves every apex in [0.94, 1.1] m up by > 0.5 m,
     so there is no fixed point there; the one found (y ~ 10.6 m) is unstable (recorded)."""
-    from climb.planner.poincare import poincare_map
+    from climb.planner.sim.poincare import poincare_map
     m, p, sec, controls, o = orbit("slip_default")
     for y in (0.94, 1.0, 1.1):
         r = poincare_map(m, sec, [y], p)
@@ -156,7 +156,7 @@ def test_slip_thesis_defaults_have_no_stable_apex_orbit_near_1m():
 def _slip_default_root():
     """Fixed point of the 1-D SLIP apex map at the defaults by bracketing (scipy brentq on P(y) - y)."""
     from scipy.optimize import brentq
-    from climb.planner.poincare import Section, poincare_map
+    from climb.planner.sim.poincare import Section, poincare_map
     m = model("slip_hopper")
     p = m.with_params(PRINTED_G)
     sec = Section(m, "apex")
@@ -165,7 +165,7 @@ def _slip_default_root():
 
 def test_slip_default_fixed_point_from_nearby_guess():
     """Shooting from y = 10.6 (the root is 10.6288) must find it or say NoOrbit, never crash."""
-    from climb.planner.poincare import NoOrbit, find_fixed_point
+    from climb.planner.sim.poincare import NoOrbit, find_fixed_point
     m = model("slip_hopper")
     p = m.with_params(PRINTED_G)
     y_star = _slip_default_root()
@@ -181,7 +181,7 @@ def test_slip_default_fixed_point_from_nearby_guess():
 @pytest.mark.parametrize("name", ["dsac", "parkourbot", "parkourbot2", "slip"])
 def test_monodromy_is_schur_complement_of_shooting_jacobian(name):
     """DP = I + J_ss - J_sT J_TT^{-1} J_Ts at the converged shooting point."""
-    from climb.planner.poincare import Shooting
+    from climb.planner.sim.poincare import Shooting
     m, p, sec, controls, o = orbit(name)
     tr = o.trajectory
     seq, durs, leap, t_prev = [], [], 0, 0.0
@@ -216,7 +216,7 @@ def test_fixed_point_residual(name):
 @pytest.mark.parametrize("name", ["dsac", "parkourbot", "parkourbot2"])
 def test_fixed_point_is_periodic_for_scipy_reference(name):
     """The independent simulator of test_hybrid maps s* back onto itself (to its own accuracy)."""
-    from climb.planner.poincare import _schedule
+    from climb.planner.sim.poincare import _schedule
     m, p, sec, controls, o = orbit(name)
     sched = _schedule(m, p, controls)
     p0 = sched(-1) if controls else sched(0)
@@ -236,7 +236,7 @@ def test_fixed_point_is_periodic_for_scipy_reference(name):
 def test_period2_search_on_period1_orbit(name):
     """Either the period-1 point twice (then multipliers = squares of period-1 ones, chain
     rule) or a genuine 2-cycle whose points differ and swap under the map."""
-    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sim.poincare import find_fixed_point
     m, p, sec, controls, o1 = orbit(name)
     o2 = find_fixed_point(m, sec.name, p, period=2, guesses=[o1.points[0]])
     a, b = (np.array(q) for q in o2.points)
@@ -246,7 +246,7 @@ def test_period2_search_on_period1_orbit(name):
         assert np.allclose(np.sort_complex(np.asarray(o2.multipliers)), sq, atol=1e-7)
         assert abs(o2.climb_per_leap - o1.climb_per_leap) < 1e-9
     else:
-        from climb.planner.poincare import poincare_map
+        from climb.planner.sim.poincare import poincare_map
         ra = poincare_map(m, sec, a, p)
         rb = poincare_map(m, sec, b, p)
         assert np.max(np.abs(sec.diff(ra.s, b))) < 1e-9 and np.max(np.abs(sec.diff(rb.s, a))) < 1e-9
@@ -255,7 +255,7 @@ def test_period2_search_on_period1_orbit(name):
 @pytest.mark.parametrize("name", ["dsac", "parkourbot", "parkourbot2", "slip", "slip_default"])
 def test_stability_classification(name):
     """stable <=> max |mu| < 1, and a perturbation evolves as the multipliers say."""
-    from climb.planner.poincare import poincare_map
+    from climb.planner.sim.poincare import poincare_map
     m, p, sec, controls, o = orbit(name)
     amax = float(np.max(np.abs(np.linalg.eigvals(np.asarray(o.monodromy)))))
     assert abs(o.max_abs_multiplier - amax) < 1e-12
@@ -300,7 +300,7 @@ def test_dsac_motor_work_equals_integral_of_power():
     on planner's recorded samples (step time scale / 12: trapezoid error ~ (h/ts)^2/12, so
     5e-3), and on 4000 points a phase of the same trajectory (scipy dense output) to 1e-4;
     scipy's own work quadrature to 1e-8."""
-    from climb.planner.poincare import poincare_map
+    from climb.planner.sim.poincare import poincare_map
     m, p, sec, controls, o = orbit("dsac")
     res = poincare_map(m, sec, o.points[0], p, leaps=1, record=True)
     W_rec = _trapezoid_work(m, res.trajectory)

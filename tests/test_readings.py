@@ -82,7 +82,7 @@ def test_nonlinear_drag_velocity_is_rejected_at_derivation(tmp_path):
 
 
 def _fig56(m, p):
-    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sim.poincare import find_fixed_point
     a = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS]).max_abs_multiplier
     b = find_fixed_point(m, "touchdown", p, period=2, controls=[{"zeta0_hat": 0.87}, {"zeta0_hat": 0.90}],
                          guesses=[PK_GUESS]).max_abs_multiplier
@@ -112,7 +112,7 @@ def test_dtar_force_direction_readings():
     """Perpendicular to the body (Eq 4.8's sec theta_m, the default) against horizontal: the LP
     threshold for each, checked against an independent hand statics: with the force
     horizontal, the jam threshold is the LP's with the phase that makes u = (1, 0)."""
-    from climb.planner import dtar
+    from climb.planner.dtar import conditions as dtar
     p = dtar.resolve_params()
     th = dtar.theta_m(p)
     perp = dtar.jamming_omega_min(p, direction="perpendicular")

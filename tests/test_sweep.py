@@ -1,5 +1,5 @@
-"""Orbit diagrams, Lyapunov exponents and Welch spectra (planner.sweep, planner.lyapunov,
-planner.spectra) against independent sources.
+"""Orbit diagrams, Lyapunov exponents and Welch spectra (planner.analysis.sweep, planner.analysis.lyapunov,
+planner.analysis.spectra) against independent sources.
 
 * Lyapunov spectra of analytic maps: the logistic map at r = 4 (ln 2), the Henon map
   (sum of the exponents = ln b exactly, largest 0.419 from the literature);
@@ -31,7 +31,7 @@ LIMP_GUESS = [-0.0303, -5.3703, 3.1069]
 
 
 def test_lyapunov_logistic_map_at_r4_is_ln2():
-    from climb.planner.lyapunov import lyapunov_spectrum
+    from climb.planner.analysis.lyapunov import lyapunov_spectrum
 
     def step(x):
         return 4 * x * (1 - x), np.array([[4 * (1 - 2 * x[0])]])
@@ -40,7 +40,7 @@ def test_lyapunov_logistic_map_at_r4_is_ln2():
 
 
 def test_lyapunov_henon_sum_is_ln_b_and_largest_matches_literature():
-    from climb.planner.lyapunov import lyapunov_spectrum
+    from climb.planner.analysis.lyapunov import lyapunov_spectrum
     a, b = 1.4, 0.3
 
     def step(x):
@@ -56,8 +56,8 @@ def _dsac(omega):
 
 
 def test_dsac_largest_exponent_at_a_stable_orbit_is_log_of_multiplier_modulus():
-    from climb.planner.lyapunov import largest_exponent
-    from climb.planner.poincare import Section, find_fixed_point
+    from climb.planner.analysis.lyapunov import largest_exponent
+    from climb.planner.sim.poincare import Section, find_fixed_point
     m, p = _dsac(10)
     o = find_fixed_point(m, "release", p, guesses=[DSAC_GUESS])
     lam = largest_exponent(m, Section(m, "release"), o.points[0], p, iterations=150)
@@ -67,11 +67,11 @@ def test_dsac_largest_exponent_at_a_stable_orbit_is_log_of_multiplier_modulus():
 
 def test_dsac_lyapunov_spectrum_compiled_monodromy_matches_casadi_monodromy():
     # the compiled engine's monodromy (sensitivities integrated in C, saltation at every
-    # event) against planner.poincare.monodromy (CasADi AD of the fixed-step flow): the same
+    # event) against planner.sim.poincare.monodromy (CasADi AD of the fixed-step flow): the same
     # exponents along the same 60 leaps from a point off the orbit (the transient included)
-    from climb.planner.batch import compiled_engine
-    from climb.planner.lyapunov import lyapunov_spectrum, section_step
-    from climb.planner.poincare import Section
+    from climb.planner.sim.batch import compiled_engine
+    from climb.planner.analysis.lyapunov import lyapunov_spectrum, section_step
+    from climb.planner.sim.poincare import Section
     m, p = _dsac(18)
     if compiled_engine(m) is None:
         pytest.skip("no compiled engine here (no C compiler)")
@@ -85,8 +85,8 @@ def test_dsac_lyapunov_spectrum_compiled_monodromy_matches_casadi_monodromy():
 
 
 def test_orbit_diagram_period_one_at_omega_10():
-    from climb.planner.poincare import find_fixed_point
-    from climb.planner.sweep import orbit_diagram
+    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.analysis.sweep import orbit_diagram
     m, p = _dsac(10)
     o = find_fixed_point(m, "release", p, guesses=[DSAC_GUESS])
     ics = np.array([o.points[0] + [0.02, 0.1, 0.0], o.points[0] + [-0.01, -0.2, 0.05]])
@@ -101,8 +101,8 @@ def test_orbit_diagram_period_one_at_omega_10():
 
 
 def test_orbit_diagram_finds_the_coexisting_limping_gait_at_omega_23_3():
-    from climb.planner.poincare import find_fixed_point
-    from climb.planner.sweep import orbit_diagram
+    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.analysis.sweep import orbit_diagram
     m, p = _dsac(23.3)
     p1 = find_fixed_point(m, "release", p, guesses=[[0.434, -4.41, 3.5008]])
     p2 = find_fixed_point(m, "release", p, period=2, guesses=[LIMP_GUESS])
@@ -119,7 +119,7 @@ def test_orbit_diagram_finds_the_coexisting_limping_gait_at_omega_23_3():
 
 
 def test_welch_peaks_of_a_sum_of_sines():
-    from climb.planner.spectra import welch_psd
+    from climb.planner.analysis.spectra import welch_psd
     fs = 200.0
     t = np.arange(4096) / fs
     f, P = welch_psd(np.sin(2 * np.pi * 7 * t) + 0.1 * np.sin(2 * np.pi * 31 * t), fs)
@@ -129,8 +129,8 @@ def test_welch_peaks_of_a_sum_of_sines():
 
 
 def test_welch_period_two_gait_has_power_at_half_the_leap_frequency():
-    from climb.planner.poincare import Section, find_fixed_point
-    from climb.planner.spectra import orbit_spectrum, peak_power
+    from climb.planner.sim.poincare import Section, find_fixed_point
+    from climb.planner.analysis.spectra import orbit_spectrum, peak_power
     m, p = _dsac(23.3)
     sec = Section(m, "release")
     p1 = find_fixed_point(m, "release", p, guesses=[[0.434, -4.41, 3.5008]])
@@ -181,7 +181,7 @@ def test_period_detection_is_not_fooled_by_a_slow_flip_convergence():
     a 2-cycle approached slowly (separation tending to 0.2, not 0) stays period 2 too."""
     from types import SimpleNamespace
 
-    from climb.planner.sweep import detect_period
+    from climb.planner.analysis.sweep import detect_period
     sec = SimpleNamespace(angle_index=None, diff=lambda a, b: np.asarray(a, float) - np.asarray(b, float))
     n = 100
     slow = np.array([[5e-5 * (-0.995) ** i] for i in range(n)])

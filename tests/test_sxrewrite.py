@@ -9,7 +9,7 @@ import pytest
 
 from climb.modelgen.engine import engine_functions
 from climb.modelgen.sxrewrite import count_trigonometry, hoist_parameters, share_trigonometry
-from climb.planner.model import load_model
+from climb.planner.sim.model import load_model
 
 MODELS = ["dsac", "parkourbot", "slip_hopper", "dtar"]
 
@@ -116,7 +116,7 @@ def test_compiled_map_results_pickle_and_copy():
     import copy
     import pickle
 
-    from climb.planner.poincare import Section, poincare_map
+    from climb.planner.sim.poincare import Section, poincare_map
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10.0})
     sec = Section(m, "release")

@@ -239,8 +239,8 @@ def test_cli_fixed_point_json_carries_its_accuracy(cli):
 
 # -- positive-definite mass matrix -------------------------------------------------------------
 def test_indefinite_mass_matrix_refused_at_the_start(dsac):
-    from climb.planner.model import ModelError
-    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sim.model import ModelError
+    from climb.planner.sim.poincare import find_fixed_point
     p = dsac.default_params()
     p[dsac.param_index("I1")] = -1.0      # bypasses with_params: the physics check still holds
     with pytest.raises(ModelError) as exc:
@@ -251,8 +251,8 @@ def test_indefinite_mass_matrix_refused_at_the_start(dsac):
 def test_indefinite_mass_matrix_at_a_later_phase_start_is_an_outcome(dsac):
     """Parameters that become impossible after the first leap (a schedule) end the run with a
     named outcome at the first phase start that sees them, naming that phase."""
-    from climb.planner.hybrid import Simulator
-    from climb.planner.poincare import Section
+    from climb.planner.sim.hybrid import Simulator
+    from climb.planner.sim.poincare import Section
     p0 = dsac.with_params(DSAC_SET)
     bad = p0.copy()
     bad[dsac.param_index("I1")] = -1.0
@@ -269,7 +269,7 @@ def test_indefinite_mass_matrix_at_a_later_phase_start_is_an_outcome(dsac):
 @pytest.fixture(scope="module")
 def fast_dsac(tmp_path_factory):
     from climb.modelgen.emit import write_spec
-    from climb.planner.model import load_model
+    from climb.planner.sim.model import load_model
     d = tmp_path_factory.mktemp("fast")
     spec = d / "dsac.toml"
     assert DSAC_SPEC.count('time = "1/omega"') == 1
@@ -282,8 +282,8 @@ def test_fast_spec_coarse_orbit_is_off_and_verified_orbit_is_right(fast_dsac, mo
     # the fixed-step CasADi flow, whose step follows the declared time scale (the compiled
     # engine's adaptive steps are not fooled by it: tests/test_engine.py)
     monkeypatch.setenv("CLIMB_ENGINE", "casadi")
-    from climb.planner.accuracy import find_verified_fixed_point
-    from climb.planner.poincare import find_fixed_point
+    from climb.planner.sim.accuracy import find_verified_fixed_point
+    from climb.planner.sim.poincare import find_fixed_point
     true = find_fixed_point(model("dsac"), "release", model("dsac").with_params(DSAC_SET), guesses=[DSAC_GUESS])
     p = fast_dsac.with_params(DSAC_SET)
     rtol, atol = 1e-10, 1e-12
@@ -300,7 +300,7 @@ def test_fast_spec_coarse_orbit_is_off_and_verified_orbit_is_right(fast_dsac, mo
 
 def test_fast_spec_without_refinement_is_refused(fast_dsac, monkeypatch):
     monkeypatch.setenv("CLIMB_ENGINE", "casadi")      # the fixed-step flow (see above)
-    from climb.planner.accuracy import AccuracyError, find_verified_fixed_point
+    from climb.planner.sim.accuracy import AccuracyError, find_verified_fixed_point
     with pytest.raises(AccuracyError) as exc:
         find_verified_fixed_point(fast_dsac, "release", fast_dsac.with_params(DSAC_SET), guesses=[DSAC_GUESS],
                                   rtol=1e-10, atol=1e-12, max_refinement=1)
@@ -346,8 +346,8 @@ def test_simulation_accuracy_report_flags_the_fast_spec(fast_dsac, monkeypatch):
     first leap) for the spec with the ten-times-too-long step at a tight tolerance (the
     fixed-step CasADi flow; the compiled engine's steps are error-controlled)."""
     monkeypatch.setenv("CLIMB_ENGINE", "casadi")
-    from climb.planner.accuracy import verify_simulation
-    from climb.planner.poincare import Section, poincare_map
+    from climb.planner.sim.accuracy import verify_simulation
+    from climb.planner.sim.poincare import Section, poincare_map
     reports = {}
     for label, m in (("shipped", model("dsac")), ("fast", fast_dsac)):
         p = m.with_params(DSAC_SET)
@@ -364,8 +364,9 @@ def test_simulation_accuracy_report_flags_the_fast_spec(fast_dsac, monkeypatch):
 def test_work_bounds_end_with_named_outcomes(dsac, monkeypatch):
     """A phase that would need more steps than the bound ends with step_limit_reached, in the
     fixed-step simulator and in the reference integration (bounds lowered to make it so)."""
-    from climb.planner import accuracy, hybrid
-    from climb.planner.poincare import Section, poincare_map
+    from climb.planner.sim import accuracy
+    from climb.planner.sim import hybrid
+    from climb.planner.sim.poincare import Section, poincare_map
     p = dsac.with_params(DSAC_SET)
     sec = Section(dsac, "release")
     assert poincare_map(dsac, sec, DSAC_GUESS, p).ok
@@ -381,8 +382,8 @@ def test_batch_accuracy_sample(fast_dsac, monkeypatch):
     """verify_batch: the shipped model's batch agrees with the reference on every sampled row;
     the ten-times-too-long step is flagged at a tight tolerance (the fixed-step CasADi flow)."""
     monkeypatch.setenv("CLIMB_ENGINE", "casadi")
-    from climb.planner.accuracy import verify_batch
-    from climb.planner.batch import batch_map
+    from climb.planner.sim.accuracy import verify_batch
+    from climb.planner.sim.batch import batch_map
     S = np.array([DSAC_GUESS, [0.47, -2.3, 3.4], [0.5, -2.5, 3.6], [0.4708, -48.0, 3.5]])
     out = {}
     for label, m in (("shipped", model("dsac")), ("fast", fast_dsac)):

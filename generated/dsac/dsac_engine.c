@@ -3,7 +3,7 @@
  * Flows: DOP853 (Hairer's 8(5,3) pair with its 7th-order dense output, the tableau of
  * scipy.integrate.DOP853) with scipy's error norm and step-size control. Events: a guard
  * crosses zero in its direction between two accepted steps (the crossing test of
- * climb.planner.hybrid._crossed); the time is located on the dense output (Illinois
+ * climb.planner.sim.hybrid._crossed); the time is located on the dense output (Illinois
  * regula falsi, to 1e-14 of the step) and polished by Newton on genuine RK steps from the
  * step start, so that the event state is a genuine step and its derivative (variational
  * equations on the same stages) is exact for the discrete flow. Monodromy:
@@ -287,7 +287,7 @@ const int dsac_section_ns[DSAC_N_SECTIONS] = { 3, 2 };
 const int dsac_section_phase[DSAC_N_SECTIONS] = { 0, 1 };
 
 static const casadi_real PERIOD = 6.283185307179586;
-/* initial step: the phase's time scale over 12 (as planner.integrate's fixed step) */
+/* initial step: the phase's time scale over 12 (as planner.sim.integrate's fixed step) */
 static const casadi_real STEPS_PER_TIME_SCALE = 12.0;
 /* a disarmed guard is moved just off its surface, to the side it fires from (hybrid.py: 1e-300) */
 #define TINY ((casadi_real)1e-300 > 0 ? (casadi_real)1e-300 : (casadi_real)1e-37)
@@ -337,7 +337,7 @@ static int all_finite(const casadi_real* v, int n) {
     return 1;
 }
 
-/* the crossing test of planner.hybrid._crossed: a guard that starts exactly on zero and
+/* the crossing test of planner.sim.hybrid._crossed: a guard that starts exactly on zero and
  * moves to the far side has crossed */
 static int crossed(casadi_real a, casadi_real b, int direction) {
     if (direction > 0) return (a < 0 && 0 <= b) || (a == 0 && 0 < b);
@@ -697,7 +697,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
 }
 
 /* 1 when the mass matrix of phase ph at x is symmetric positive definite by the rule of
- * planner.integrate.mass_matrix_problem: finite, symmetric to 1e-9 of its largest entry, smallest
+ * planner.sim.integrate.mass_matrix_problem: finite, symmetric to 1e-9 of its largest entry, smallest
  * eigenvalue above 1e-12 of the largest (eigenvalues by cyclic Jacobi rotations, n is small) */
 static int mass_positive_definite(dsac_workspace* ws, const phase_info* ph, const casadi_real* x,
                                   const casadi_real* p) {

@@ -5,7 +5,7 @@
  * C99, no heap, no recursion, no global mutable state: every call takes a caller-owned
  * dtar_workspace, so calls on different workspaces may run concurrently.
  * Reals are casadi_real: double unless compiled with -Dcasadi_real=float.
- * Semantics are those of climb.planner.hybrid.Simulator (see docs/performance.md).
+ * Semantics are those of climb.planner.sim.hybrid.Simulator (see docs/performance.md).
  */
 #ifndef DTAR_ENGINE_H
 #define DTAR_ENGINE_H

@@ -165,7 +165,7 @@ _FLOWS: dict = {}
 
 def phase_flow(model: Model, phase: str, method: str = "rk") -> PhaseFlow:
     # keyed by the loaded functions, not the name: a user's model may share a built-in's name;
-    # a model's step_refinement (planner.accuracy) multiplies the steps per time scale
+    # a model's step_refinement (planner.sim.accuracy) multiplies the steps per time scale
     refine = getattr(model, "step_refinement", 1)
     key = (id(model.functions), phase, method, refine)
     fl = _FLOWS.get(key)

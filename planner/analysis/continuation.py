@@ -2,7 +2,7 @@
 detection, location and branch switching.
 
 The unknowns are y = (z, lambda): z the shooting unknowns of a period-k orbit (section point
-and phase durations, planner.poincare.Shooting) and lambda the continued parameter or group.
+and phase durations, planner.sim.poincare.Shooting) and lambda the continued parameter or group.
 A step is Keller's: predictor y + ds t along the unit tangent t (the null vector of
 [dr/dz | dr/dlambda]), corrector Newton on r(z, lambda) = 0, t . (y - y_pred) = 0. dr/dz is
 the exact shooting Jacobian (CasADi AD through the Runge-Kutta flows and saltation); dr/dlambda
@@ -37,10 +37,10 @@ import casadi as ca
 import numpy as np
 from scipy import optimize
 
-from .hybrid import Simulator
-from .integrate import phase_flow
-from .model import ModelError
-from .poincare import NoOrbit, Section, Shooting, _schedule, _sequence_of, find_fixed_point, orbit_at, poincare_map
+from ..sim.hybrid import Simulator
+from ..sim.integrate import phase_flow
+from ..sim.model import ModelError
+from ..sim.poincare import NoOrbit, Section, Shooting, _schedule, _sequence_of, find_fixed_point, orbit_at, poincare_map
 
 BIFURCATION_TYPES = ("period_doubling", "fold", "neimark_sacker", "border_collision")
 
@@ -152,7 +152,7 @@ class ShootingProblem:
 
 class ParamSensitivity:
     """Directional parameter derivative of the shooting residual, d r / d lambda, by CasADi's
-    forward AD (jtimes) through the Runge-Kutta chunks of planner.integrate (the same tableau,
+    forward AD (jtimes) through the Runge-Kutta chunks of planner.sim.integrate (the same tableau,
     chunks and step grid; the grid is held fixed, so this is the sensitivity of the ODE's
     discretisation, not of the grid), the guards, resets and section maps. The direction
     dp/dlambda of the parameter vector (a unit vector for a parameter; through groups_to_params
@@ -187,7 +187,7 @@ class ParamSensitivity:
     def _step(self, phase):
         st = self._steps.get(phase)
         if st is None:
-            from .integrate import STEPS_PER_CHUNK, _rk_steps
+            from ..sim.integrate import STEPS_PER_CHUNK, _rk_steps
             flow = phase_flow(self.model, phase)
             n = flow.nxa
             xa, psi = ca.SX.sym("x", n), ca.SX.sym("psi", n)
@@ -200,7 +200,7 @@ class ParamSensitivity:
 
     def flow(self, phase, xa, psi, p, dp, D):
         """(x(D), dx(D)/dlambda) along the discrete flow, with the chunking of PhaseFlow.flow_jac."""
-        from .integrate import STEPS_PER_CHUNK
+        from ..sim.integrate import STEPS_PER_CHUNK
         flow = phase_flow(self.model, phase)
         Dc = STEPS_PER_CHUNK * flow.time_step(p)
         n = int(np.floor(D / Dc))
@@ -313,7 +313,7 @@ class BranchPoint:
     z: np.ndarray
     tangent: np.ndarray
     multipliers: np.ndarray
-    orbit: object = None               # planner.poincare.Orbit for model problems
+    orbit: object = None               # planner.sim.poincare.Orbit for model problems
     monodromy: np.ndarray = field(repr=False, default=None)
 
     @property

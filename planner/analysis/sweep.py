@@ -2,10 +2,10 @@
 discarded, attractors told apart and counted, their period detected, and for each its climb
 per leap and largest Lyapunov exponent.
 
-All forward iteration goes through planner.batch.batch_map (every value x initial condition
+All forward iteration goes through planner.sim.batch.batch_map (every value x initial condition
 in one call per recorded leap, the transient in one call), so the compiled engine is used
 when it is available. The per-attractor quantities (climb, Lyapunov exponent from the exact
-monodromy, planner.lyapunov) are computed once per attractor from one representative point,
+monodromy, planner.analysis.lyapunov) are computed once per attractor from one representative point,
 the attractors shared among threads when the compiled engine runs.
 """
 from __future__ import annotations
@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .batch import batch_map
-from .hybrid import Simulator
+from ..sim.batch import batch_map
+from ..sim.hybrid import Simulator
 from .lyapunov import lyapunov_spectrum, section_step
-from .model import ModelError
-from .poincare import Section, _height, poincare_map
+from ..sim.model import ModelError
+from ..sim.poincare import Section, _height, poincare_map
 
 
 @dataclass

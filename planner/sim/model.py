@@ -15,7 +15,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-GENERATED = Path(__file__).resolve().parent.parent / "generated"
+GENERATED = Path(__file__).resolve().parents[2] / "generated"
 
 
 class ModelError(ValueError):
@@ -61,7 +61,7 @@ class Model:
     functions: dict
     path: Path
     params: np.ndarray = field(default=None)
-    # the fixed-step flow takes step_refinement times more steps per time scale (planner.accuracy)
+    # the fixed-step flow takes step_refinement times more steps per time scale (planner.sim.accuracy)
     step_refinement: int = 1
 
     # -- parameters -------------------------------------------------------------

@@ -2,14 +2,10 @@
 Lyapunov exponents and spectra (matplotlib, Agg)."""
 from __future__ import annotations
 
-import matplotlib
+from . import style  # noqa: F401  (shared rcParams, Agg backend)
 
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-
-plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "savefig.dpi": 200,
-                     "figure.constrained_layout.use": True})
 
 MARKERS = {"period_doubling": ("o", "tab:red"), "fold": ("s", "tab:blue"),
            "neimark_sacker": ("D", "tab:green"), "border_collision": ("x", "k")}

@@ -114,7 +114,7 @@ def poincare_map(model, section: Section, s, p, leaps=1, controls=None, sim=None
     """Iterate the section map `leaps` times from section point s (see _schedule for
     per-leap controls and parameter changes).
 
-    engine: "auto" runs the compiled engine when it is available (planner.engine) and `sim`
+    engine: "auto" runs the compiled engine when it is available (planner.sim.engine) and `sim`
     is not a cvodes Simulator, else the CasADi Simulator; "casadi" forces the latter."""
     if sim is not None:
         strict_entry = sim.strict_entry
@@ -137,12 +137,12 @@ def poincare_map(model, section: Section, s, p, leaps=1, controls=None, sim=None
     return MapResult(s1, tr, True, "completed", "")
 
 
-# -- the compiled engine (planner.engine) behind poincare_map and find_fixed_point ---------------
+# -- the compiled engine (planner.sim.engine) behind poincare_map and find_fixed_point ---------------
 def _compiled(model, sim=None, engine="auto"):
     if engine == "casadi" or (sim is not None and sim.method != "rk"):
         return None
     if getattr(model, "step_refinement", 1) != 1:
-        return None     # a refined fixed-step flow was asked for (planner.accuracy): the CasADi path
+        return None     # a refined fixed-step flow was asked for (planner.sim.accuracy): the CasADi path
     try:
         from .engine import loaded_engine
     except ImportError:         # no ctypes here: the CasADi path
@@ -320,7 +320,7 @@ class Orbit:
     energy_change: float
     params: np.ndarray
     trajectory: Trajectory = field(repr=False, default=None)
-    accuracy: dict | None = None     # how the orbit was verified (planner.accuracy), when it was
+    accuracy: dict | None = None     # how the orbit was verified (planner.sim.accuracy), when it was
 
     @property
     def max_abs_multiplier(self):

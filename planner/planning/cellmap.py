@@ -10,7 +10,7 @@ every cell whose pointer chain ends in it.
 A pointer cycle is only a candidate: the raw cell mapping can show a cycle where the true map
 has no attractor (a slow drift, a saddle, a cell too coarse). Every group is checked against
 the true map: iterate from its centre, detect the period q, Newton on P^q (shooting, exact
-multipliers, planner.poincare.find_fixed_point). Groups without a stable orbit are spurious and
+multipliers, planner.sim.poincare.find_fixed_point). Groups without a stable orbit are spurious and
 go to the sink; groups that converge to one true attractor are merged into it.
 
 Charts. A section of dimension 1 or 2 is its own chart. A section of dimension 3 whose points
@@ -31,9 +31,9 @@ import numpy as np
 from scipy import ndimage
 from scipy.optimize import elementwise
 
-from .batch import BatchResult, batch_map
-from .model import Model, ModelError
-from .poincare import NoOrbit, Section, find_fixed_point
+from ..sim.batch import BatchResult, batch_map
+from ..sim.model import Model, ModelError
+from ..sim.poincare import NoOrbit, Section, find_fixed_point
 
 
 # -- grids ------------------------------------------------------------------------------------
@@ -569,7 +569,7 @@ def base_coordinate(model, phase, x, p, name):
 def advance_per_leap(chart: Chart, s, p, leaps=1, strict_entry=True):
     """Mean base displacement per leap along x and y over `leaps` maps from section point s
     (y is the climb; x the distance a runner covers, e.g. the SLIP hopper)."""
-    from .poincare import poincare_map
+    from ..sim.poincare import poincare_map
     model = chart.model
     r = poincare_map(model, chart.section, s, p, leaps=leaps, strict_entry=strict_entry)
     if not r.ok:

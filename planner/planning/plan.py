@@ -12,7 +12,7 @@ terrain changes (a passive edge) at the segment's top. Gaits that do not climb a
 sequence has to be climbed (the start node may be one; the plan then leaves it at once). The
 search is a label-setting Dijkstra over (segment, node, waypoint count, height used).
 
-Verification: the plan is run on the true hybrid dynamics (planner.poincare.poincare_map, leap by
+Verification: the plan is run on the true hybrid dynamics (planner.sim.poincare.poincare_map, leap by
 leap, closed loop on height: the terrain follows the climber's height, each controller switch
 fires at its planned height). A plan that fails is reported with the leap and the outcome, the
 edge it was executing is marked failed and the search runs again without it.
@@ -28,9 +28,9 @@ import numpy as np
 
 from .cellmap import base_coordinate
 from .graph import TransitionGraph, fmt
-from .model import ModelError, parse_value
-from .poincare import poincare_map
-from .hybrid import Simulator
+from ..sim.model import ModelError, parse_value
+from ..sim.poincare import poincare_map
+from ..sim.hybrid import Simulator
 
 COSTS = ("switches", "leaps", "time", "energy", "risk")
 
@@ -268,7 +268,7 @@ def _switches(tg, path, heights):
 
 # -- known terrain sequences (height-aware) -------------------------------------------------------------
 def plan_sequence(tg: TransitionGraph, seq, start, goal=None, via=(), cost="switches", attempts=5, max_leaps=5000):
-    """A verified height-aware plan through the terrain sequence `seq` (planner.terrain)."""
+    """A verified height-aware plan through the terrain sequence `seq` (planner.planning.terrain)."""
     if seq.parameter != tg.terrain:
         raise ModelError(f"the terrain file varies {seq.parameter}, the graph's terrain is {tg.terrain}")
     tvals = np.asarray(tg.terrains, float)

@@ -35,7 +35,7 @@ from typing import Dict, Iterable, List, Optional
 
 import numpy as np
 
-from .dtar import MEASURED_V_SEC_4_4_1, resolve_params, theta_m
+from .conditions import MEASURED_V_SEC_4_4_1, resolve_params, theta_m
 
 __all__ = ["PLACEMENTS", "COMPARISON_POINTS", "placement_z", "simulate",
            "simulate_placements", "compare_with_conditions",
@@ -254,7 +254,7 @@ def plot_simulation(results, path: str = "dtar_simulation.png", dpi: int = 200,
         ax_a.plot(r["t"] * 1e3, np.degrees(r["angle"]), color=col, lw=0.8)
     first = next(iter(results.values()))
     if v_eq413 is None:
-        from .dtar import climb_rate
+        from .conditions import climb_rate
         v_eq413 = climb_rate(first["params"])
     t0 = first["t_transient"]
     tt = np.array([t0, first["t"][-1]])
@@ -338,9 +338,9 @@ def compare_with_conditions(points: Optional[Iterable] = None, full: bool = Fals
 
     ``full=False``: 0.3 s simulated, dt = 2e-5 s (a few seconds per point);
     ``full=True``: 1.0 s, dt = 1e-5 s.  Returns one dict per point with the
-    :func:`planner.dtar.analyse` keys plus ``label``, ``params``, ``V_sim``.
+    :func:`planner.dtar.conditions.analyse` keys plus ``label``, ``params``, ``V_sim``.
     """
-    from .dtar import analyse
+    from .conditions import analyse
 
     t_end, dt = (1.0, 1e-5) if full else (0.3, 2e-5)
     rows = []

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .model import load_model
+from ..sim.model import load_model
 
 DSAC_GUESS = [0.4708, -2.4174, 3.4994]      # a point near the period-1 gait at I1 = 1e-3, omega = 10
 LIMP_GUESS = [-0.0303, -5.3703, 3.1069]     # near the period-2 gait at I1 = 1e-3, omega = 23.3
@@ -22,7 +22,7 @@ DEG = np.pi / 180
 
 
 def _continue(model, section, p, name, lo, hi, guesses, period=1, switch=True):
-    from .continuation import branches_to_dict, continue_branch, model_problem
+    from ..analysis.continuation import branches_to_dict, continue_branch, model_problem
     pb, z0, lam0 = model_problem(model, section, p, name, period=period, guesses=guesses)
     branches, bifs = continue_branch(pb, z0, lam0, lo, hi, switch=switch)
     return pb, branches, bifs, branches_to_dict(model.name, name, branches, bifs,
@@ -39,7 +39,7 @@ def _fmt_bifs(bifs, name):
 
 def dsac_omega(out, fast, log):
     """Fig 3.8a / 3.9a: the omega continuation at I1 = 1e-3, with branch switching."""
-    from .analysis_plots import plot_branches
+    from .analysis import plot_branches
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10})
     pb, branches, bifs, d = _continue(m, "release", p, "omega", 8.0, 30.0, [DSAC_GUESS])
@@ -80,7 +80,7 @@ def _omega_verdict(pd, bifs, folds, borders):
 
 def dsac_inertia(out, fast, log):
     """Fig 3.8b: I1 = 3.3e-4."""
-    from .analysis_plots import plot_branches
+    from .analysis import plot_branches
     m = load_model("dsac")
     p = m.with_params({"I1": 3.3e-4, "omega": 10})
     pb, branches, bifs, d = _continue(m, "release", p, "omega", 6.0, 30.0, None)
@@ -98,8 +98,8 @@ def dsac_inertia(out, fast, log):
 
 
 def _doubling_curve(mu_name, lo, hi, strict_entry=True):
-    from .bifurcation import continue_curve, crossing
-    from .continuation import continue_branch, model_problem
+    from ..analysis.bifurcation import continue_curve, crossing
+    from ..analysis.continuation import continue_branch, model_problem
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 25.5})
     pb, z0, lam0 = model_problem(m, "release", p, "omega", guesses=[[0.4339, -4.71, 3.50]],
@@ -112,7 +112,7 @@ def _doubling_curve(mu_name, lo, hi, strict_entry=True):
 
 def dsac_gamma(out, fast, log):
     """Fig 3.10a / 3.11a: the gamma continuation at I1 = 1e-3, omega = 15."""
-    from .analysis_plots import plot_branches
+    from .analysis import plot_branches
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 15})
     pb, branches, bifs, d = _continue(m, "release", p, "gamma", 0.5, 1.3, [[0.45, -3.6, 3.5]])
@@ -194,14 +194,14 @@ def dsac_amplitude(out, fast, log):
 
 def dsac_sweep(out, fast, log):
     """Fig 3.9a / 3.14 counterpart: forward iteration over omega with Lyapunov exponents."""
-    from .analysis_plots import plot_sweep
-    from .poincare import Section
-    from .sweep import initial_conditions, orbit_diagram, sweep_to_dict
+    from .analysis import plot_sweep
+    from ..sim.poincare import Section
+    from ..analysis.sweep import initial_conditions, orbit_diagram, sweep_to_dict
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10})
     sec = Section(m, "release")
     # with the compiled engine the full-size sweep takes seconds: --fast trims it only without one
-    from .batch import compiled_engine
+    from ..sim.batch import compiled_engine
     small = fast and compiled_engine(m) is None
     values = np.arange(20.0, 28.01, 1.0 if small else 0.25)
     ics = np.vstack([[0.434, -4.41, 3.5008], LIMP_GUESS, initial_conditions(m, sec, p, 2 if small else 12)])
@@ -234,8 +234,8 @@ def dsac_spectra(out, fast, log):
     """Fig 3.12 counterpart: Welch spectra of the period-1 and period-2 gaits."""
     import matplotlib.pyplot as plt
 
-    from .poincare import Section, find_fixed_point
-    from .spectra import orbit_spectrum, peak_power
+    from ..sim.poincare import Section, find_fixed_point
+    from ..analysis.spectra import orbit_spectrum, peak_power
     m = load_model("dsac")
     sec = Section(m, "release")
     cases = []
@@ -319,7 +319,7 @@ def dsac_limping(out, fast, log, omega_entry):
 
 
 def _pk_fig56(m, p):
-    from .poincare import find_fixed_point
+    from ..sim.poincare import find_fixed_point
     a = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS]).max_abs_multiplier
     c2 = [{"zeta0_hat": 0.87}, {"zeta0_hat": 0.90}]
     b = find_fixed_point(m, "touchdown", p, period=2, controls=c2, guesses=[PK_GUESS]).max_abs_multiplier
@@ -371,7 +371,7 @@ def parkourbot_fig56(out, fast, log):
 
 def dtar_readings(out, fast, log):
     """DTAR Eq 4.14 and the eccentric force's direction (item 7)."""
-    from . import dtar
+    from ..dtar import conditions as dtar
     p = dtar.resolve_params()
     v = dtar.climb_rate(p)
     perp = dtar.jamming_omega_min(p, direction="perpendicular")
@@ -464,8 +464,8 @@ def parkourbot_height_control(out, fast, log):
     """Sec 5.4, Fig 5.11-5.12: a PI law on the energy input at each touch-down holding 55 cm."""
     import matplotlib.pyplot as plt
 
-    from .control import PID, closed_loop
-    from .poincare import find_fixed_point
+    from ..analysis.control import PID, closed_loop
+    from ..sim.poincare import find_fixed_point
     m = load_model("parkourbot")
     p = m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770})
     o = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS])
@@ -503,9 +503,9 @@ def _prototype_search(m, p, n, strict, leaps=500, discard=400):
     the same configuration: the spec declares theta periodic, so Section.diff does it). Confirmation by shooting matters here: these orbits contract slowly
     (max |mu| near 0.96), so after the transient the orbit diagram's period test (1e-6) still
     sees some starts as aperiodic or of a spurious long period."""
-    from .model import ModelError
-    from .poincare import Section, find_fixed_point
-    from .sweep import orbit_diagram
+    from ..sim.model import ModelError
+    from ..sim.poincare import Section, find_fixed_point
+    from ..analysis.sweep import orbit_diagram
     sec = Section(m, "release")
     lo, hi = (np.array(v).ravel() for v in m.functions["section_release_search_box"](p))
     axes = [lo[i] + (hi[i] - lo[i]) * (np.arange(n) + 0.5) / n for i in range(len(lo))]
@@ -634,7 +634,7 @@ def build_gallery(out_dir="docs", fast=True, log=print, only=None):
 def _markdown(entries, fast, seconds):
     lines = ["# Gallery: the thesis's bifurcation figures, recomputed", "",
              "Generated by `climb reproduce" + (" --fast" if fast else "") + "` "
-             "(planner/gallery.py); every number below was computed in that run. Regenerate after any change "
+             "(planner/figures/gallery.py); every number below was computed in that run. Regenerate after any change "
              "to the models or the planner. Each entry: what the thesis shows, what the toolchain shows, the "
              "verdict.", ""]
     lines += ["| figure | verdict |", "|---|---|"]
@@ -647,11 +647,11 @@ def _markdown(entries, fast, seconds):
             lines += [f"![{e['title']}](gallery/{e['figure']})", ""]
         lines += [f"**Thesis.** {e['thesis']}", "", f"**Here.** {e['here']}", "", f"**Verdict.** {e['verdict']}", ""]
     lines += ["## How the numbers are computed", "",
-              "Continuation: pseudo-arclength on the shooting system (planner/continuation.py), exact Jacobians, "
+              "Continuation: pseudo-arclength on the shooting system (planner/analysis/continuation.py), exact Jacobians, "
               "bifurcations located by Brent's method on the step length from the test functions of the exact "
               "monodromy; border collisions where the event-located simulation stops agreeing with the shooting "
               "sequence; branch switching at doublings along the null vector of the period-2k system. Two-"
-              "parameter curves: planner/bifurcation.py. Orbit diagrams, Lyapunov exponents (Benettin, exact "
-              "Jacobians across impacts) and Welch spectra: planner/sweep.py, lyapunov.py, spectra.py. "
+              "parameter curves: planner/analysis/bifurcation.py. Orbit diagrams, Lyapunov exponents (Benettin, exact "
+              "Jacobians across impacts) and Welch spectra: planner/analysis/sweep.py, lyapunov.py, spectra.py. "
               "Tests: tests/test_continuation.py, test_bifurcation.py, test_sweep.py.", ""]
     return "\n".join(lines)

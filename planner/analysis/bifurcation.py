@@ -2,7 +2,7 @@
 
 The curve of a codimension-one bifurcation in (lambda, mu) is continued as the branch of the
 augmented problem  r(z, lambda; mu) = 0,  psi(z, lambda; mu) = 0  in the unknowns (z, lambda)
-with mu the continuation parameter (pseudo-arclength, planner.continuation), where psi is the
+with mu the continuation parameter (pseudo-arclength, planner.analysis.continuation), where psi is the
 bifurcation's test function (prod (1 + mu_i) for a doubling, prod (mu_i - 1) for a fold) of
 the exact monodromy. The psi row of the Jacobian is a forward difference over (z, lambda);
 the rest is the shooting system's exact Jacobian.
@@ -19,8 +19,8 @@ import numpy as np
 from scipy import optimize
 
 from .continuation import BranchPoint, Continuation, _multipliers, test_functions
-from .model import ModelError
-from .poincare import NoOrbit
+from ..sim.model import ModelError
+from ..sim.poincare import NoOrbit
 
 _TEST_INDEX = {"period_doubling": 0, "fold": 1}
 
@@ -100,7 +100,7 @@ class Curve:
 
 
 def continue_curve(base, bif, mu_name, lo, hi, progress=None, max_points=200, ds_max=None, mu0=None, at=None):
-    """The curve of a located bifurcation `bif` (planner.continuation.Bifurcation of base's branch)
+    """The curve of a located bifurcation `bif` (planner.analysis.continuation.Bifurcation of base's branch)
     in (base.name, mu_name), mu in [lo, hi], both directions from mu0 (default: mu's value in the
     model problem's parameters). `at` as in CurveProblem (for explicit maps)."""
     if mu0 is None:

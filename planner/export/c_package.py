@@ -1,8 +1,8 @@
 """`climb export-c MODEL --out DIR`: a self-contained C package of a model's compiled engine.
 
 It lives in planner (not modelgen) because it needs no sympy and everything from the
-planner: the golden vectors are computed by the CasADi Simulator (planner.hybrid), the
-AD monodromy (planner.poincare.monodromy) and the fixed-step flows (planner.integrate),
+planner: the golden vectors are computed by the CasADi Simulator (planner.sim.hybrid), the
+AD monodromy (planner.sim.poincare.monodromy) and the fixed-step flows (planner.sim.integrate),
 an implementation independent of the C engine; the sources are the files `climb derive`
 already emitted into generated/<model>/.
 
@@ -24,11 +24,11 @@ from pathlib import Path
 import jinja2
 import numpy as np
 
-from .model import Model, ModelError
-from .poincare import NoOrbit, Section, default_guesses, find_fixed_point, monodromy, poincare_map
+from ..sim.model import Model, ModelError
+from ..sim.poincare import NoOrbit, Section, default_guesses, find_fixed_point, monodromy, poincare_map
 
 TEMPLATES = jinja2.Environment(
-    loader=jinja2.FileSystemLoader(str(Path(__file__).resolve().parent.parent / "modelgen" / "templates")),
+    loader=jinja2.FileSystemLoader(str(Path(__file__).resolve().parents[2] / "modelgen" / "templates")),
     keep_trailing_newline=True, undefined=jinja2.StrictUndefined)
 
 TOL = {"map": 1e-8, "time": 1e-8, "mono": 1e-6, "flow": 1e-7,
@@ -109,7 +109,7 @@ def _golden_maps(m: Model, p, notes):
 
 def _golden_flows(m: Model, p, maps):
     """Real-time stepping goldens: the state after k control periods, from planner's flows."""
-    from .integrate import phase_flow
+    from ..sim.integrate import phase_flow
     phases = m.desc["phase_order"]
     ts_min = min(phase_flow(m, ph).time_step(p) for ph in phases)
     first = next((g for g in maps if g["outcome"] == "completed" and g["leaps"] == 1), None)

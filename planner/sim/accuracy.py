@@ -1,6 +1,6 @@
 """Accuracy of reported orbits: an independent, error-controlled check of every fixed point.
 
-The planner's flow (planner.integrate) takes fixed DOP853 steps of a fraction of the
+The planner's flow (planner.sim.integrate) takes fixed DOP853 steps of a fraction of the
 time scale a spec declares. That is accurate when the declaration is right; a spec
 whose dynamics are faster than it says gets a wrong map without an error estimate.
 So before a fixed point is reported, its section map is recomputed here by a second,

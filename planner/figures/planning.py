@@ -2,17 +2,15 @@
 (controller, terrain) grid (Fig 6.9, 6.12, 6.15) and a planned run simulated (Fig 6.10, 6.13, 6.16)."""
 from __future__ import annotations
 
-import matplotlib
+from . import style  # noqa: F401  (shared rcParams, Agg backend)
 
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import FancyArrowPatch, Patch  # noqa: E402
 
-from . import plots  # noqa: E402,F401  (shared rcParams)
-from .graph import fmt  # noqa: E402
+from ..planning.graph import fmt  # noqa: E402
 
 BASIN_COLORS = ListedColormap(["#ffffff", "#c6dbef", "#2171b5"])   # sink, basin, eroded basin
 

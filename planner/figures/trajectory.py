@@ -1,14 +1,10 @@
 """Figures of trajectories and orbits (matplotlib, Agg)."""
 from __future__ import annotations
 
-import matplotlib
+from . import style  # noqa: F401  (shared rcParams, Agg backend)
 
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-
-plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "savefig.dpi": 200,
-                     "figure.constrained_layout.use": True})
 
 
 def _base_series(model, traj):

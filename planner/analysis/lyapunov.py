@@ -4,7 +4,7 @@ the exponents are the mean logs of R's diagonal, per iterate of the map).
 
 For a section map the Jacobian of each leap is the exact monodromy (flow sensitivities with
 the saltation at every impact): the compiled engine's where it runs, else
-planner.poincare.monodromy along the event-located CasADi trajectory, so the exponents are
+planner.sim.poincare.monodromy along the event-located CasADi trajectory, so the exponents are
 correct across the resets. Units: per leap (iterate of the section map),
 as in the thesis's Eq 2.8; divide by the mean leap time for per second.
 """
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import ModelError
+from ..sim.model import ModelError
 
 
 def lyapunov_spectrum(step, x0, iterations, discard=0, frame=None):
@@ -41,14 +41,14 @@ def lyapunov_spectrum(step, x0, iterations, discard=0, frame=None):
 def section_step(model, section, p, controls=None, sim=None, engine="auto"):
     """step(s) -> (P(s), DP(s)) of a model's section map (one leap), exact Jacobian.
 
-    With the compiled engine (planner.engine; engine="auto" and no controls, the default
+    With the compiled engine (planner.sim.engine; engine="auto" and no controls, the default
     Runge-Kutta simulator), image and Jacobian come from one compiled map: its monodromy is
     the same product of flow sensitivities and saltation matrices, integrated alongside the
     state (tests/test_engine.py checks it against central differences and the CasADi AD).
-    Otherwise: planner.poincare.monodromy along the event-located CasADi trajectory.
+    Otherwise: planner.sim.poincare.monodromy along the event-located CasADi trajectory.
     """
-    from .hybrid import Simulator
-    from .poincare import Section, _compiled, monodromy, poincare_map
+    from ..sim.hybrid import Simulator
+    from ..sim.poincare import Section, _compiled, monodromy, poincare_map
     section = section if isinstance(section, Section) else Section(model, section)
     sim = sim or Simulator(model)
     eng = _compiled(model, sim, engine) if not controls else None

@@ -1,7 +1,7 @@
 """Algorithm 1 (thesis Sec 6.2): the transition graph over (controller value, terrain value).
 
-Nodes: one per (controller, terrain) pair, each with its basins (planner.cellmap, one task per
-node: planner.tasks runs them locally or on Dask, with a resumable cache) and its attractor
+Nodes: one per (controller, terrain) pair, each with its basins (planner.planning.cellmap, one task per
+node: planner.planning.tasks runs them locally or on Dask, with a resumable cache) and its attractor
 (the true attractor with the largest basin). Edges:
 
 - controlled (same terrain, new controller): every point of the node's attractor lies in the
@@ -24,10 +24,10 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from .batch import batch_map, compiled_engine
+from ..sim.batch import batch_map, compiled_engine
 from .cellmap import Attractor, Chart, Grid, basins_many, erode, margin_at
-from .model import Model, ModelError, load_model, parse_value
-from .progress import Progress
+from ..sim.model import Model, ModelError, load_model, parse_value
+from ..sim.progress import Progress
 from .tasks import run_batched, run_tasks
 
 
@@ -45,7 +45,7 @@ def node_task(task: dict) -> dict:
 
 
 def node_tasks(tasks: list) -> list:
-    """node_task of several tasks of one model and section at once (planner.cellmap.basins_many:
+    """node_task of several tasks of one model and section at once (planner.planning.cellmap.basins_many:
     the same results, the engine's threads busy); each result's seconds is its share of the batch."""
     if not tasks:
         return []

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal as sps
 
-from .model import ModelError
+from ..sim.model import ModelError
 
 
 @dataclass
@@ -58,8 +58,8 @@ def sampled_signal(model, trajectory, name):
 def orbit_spectrum(model, section, s0, p, leaps=64, name=None, samples_per_leap=64, controls=None,
                    strict_entry=True):
     """Welch spectrum of coordinate `name` (default: the section's first) over `leaps` leaps from s0."""
-    from .hybrid import Simulator
-    from .poincare import poincare_map
+    from ..sim.hybrid import Simulator
+    from ..sim.poincare import poincare_map
     name = name or section.state_names[0]
     r = poincare_map(model, section, s0, p, leaps=leaps, controls=controls, record=True,
                      sim=Simulator(model, strict_entry=strict_entry))

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .hybrid import Simulator
-from .model import ModelError
-from .poincare import Section, _height
+from ..sim.hybrid import Simulator
+from ..sim.model import ModelError
+from ..sim.poincare import Section, _height
 
 
 @dataclass

@@ -3,7 +3,7 @@
 `batch_map(model, section, S, P)` maps N section points, each with its own parameter
 vector, and returns the images and the named outcome of each. Callers never depend on
 which engine ran: "compiled" (the generated C engine, when built and loadable) or "casadi"
-(the event-located Simulator of planner.hybrid, always available). `engine="auto"` picks
+(the event-located Simulator of planner.sim.hybrid, always available). `engine="auto"` picks
 the fastest available one; the result records which ran.
 """
 from __future__ import annotations

@@ -19,7 +19,7 @@ import tempfile
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from .model import ModelError
+from ..sim.model import ModelError
 
 CACHE_VERSION = 1
 

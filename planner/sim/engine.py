@@ -212,7 +212,7 @@ class CompiledEngine:
         return ws
 
     def options(self, strict_entry=True, friction=None, rtol=None, atol=None):
-        # the step bound per phase is the Simulator's (planner.hybrid.MAX_STEPS_PER_PHASE)
+        # the step bound per phase is the Simulator's (planner.sim.hybrid.MAX_STEPS_PER_PHASE)
         key = (bool(strict_entry), friction, rtol, atol, _hybrid.MAX_STEPS_PER_PHASE)
         o = self._options.get(key)
         if o is None:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .model import ModelError, parse_value
+from ..sim.model import ModelError, parse_value
 
 try:
     import tomllib
