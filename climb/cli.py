@@ -424,7 +424,7 @@ def cmd_simulate(args):
 
 
 def _dtar_params(args):
-    from climb.planner.dtar import conditions as dtar
+    from climb.modelgen import dtar
     from climb.planner.sim.model import parse_value
     out = {}
     for k, v in _settings(args.set).items():
@@ -435,7 +435,7 @@ def _dtar_params(args):
 
 
 def cmd_dtar(args):
-    from climb.planner.dtar import conditions as dtar
+    from climb.modelgen import dtar
     params = _dtar_params(args)
     if args.map:
         names = [n.strip() for n in args.map.split(",")]
@@ -445,7 +445,8 @@ def cmd_dtar(args):
             if n not in dtar.PARAMETERS:
                 raise CliError(f"unknown parameter '{n}' for --map (valid: {', '.join(dtar.PARAMETERS)})")
         out = args.out or f"dtar_map_{names[0]}_{names[1]}.png"
-        dtar.plot_map(path=out, params=params, xname=names[0], yname=names[1])
+        from climb.planner.figures.dtar import plot_map
+        plot_map(path=out, params=params, xname=names[0], yname=names[1])
         if args.json:
             _emit_json({"model": "dtar", "map": names, "out": out})
         else:
@@ -462,10 +463,11 @@ def cmd_dtar(args):
 def _simulate_dtar(args):
     from climb.planner.dtar import simulation as dtar_sim
     params = _dtar_params(args)
-    from climb.planner.dtar import conditions as dtar
+    from climb.modelgen import dtar
     res = dtar_sim.simulate_placements(params)
     if args.plot:
-        dtar_sim.plot_simulation(res, args.plot)
+        from climb.planner.figures.dtar import plot_simulation
+        plot_simulation(res, args.plot)
     rows = {k: v["climb_rate"] for k, v in res.items()}
     predicted = dtar.analyse(params).get("climb_rate")
     if args.json:

@@ -349,7 +349,7 @@ class ModelContext:
 
 # --------------------------------------------------------- DTAR analytic functions
 def _dtar_quantity(name):
-    from climb.planner.dtar import conditions as dtar
+    from climb.modelgen import dtar
 
     def params(env):
         p = {k: float(env[k]) for k in ("w", "h", "d_wall", "mu", "m", "e", "M", "l_e", "omega", "g")
@@ -400,7 +400,7 @@ def _dtar_quantity(name):
 
 
 def _dtar_admissible(env):
-    from climb.planner.dtar import conditions as dtar
+    from climb.modelgen import dtar
     p = {k: float(env[k]) for k in ("w", "h", "d_wall", "mu", "m", "e", "M", "l_e", "omega", "g")}
     try:
         ok, _ = dtar.gait_validity(p)

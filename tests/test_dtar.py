@@ -1,4 +1,4 @@
-"""Tests of planner.dtar.conditions / planner.dtar.simulation against the thesis (Chapter 4), hand
+"""Tests of modelgen.dtar / planner.dtar.simulation against the thesis (Chapter 4), hand
 computations and analytic limits.  Default run: well under a minute on 2 cores.
 Long runs: ``pytest --full``.
 """
@@ -9,7 +9,9 @@ import os
 import numpy as np
 import pytest
 
-from climb.planner.dtar import conditions as D
+from climb.modelgen import dtar as D
+from climb.planner.dtar import maps as DM
+from climb.planner.figures import dtar as DF
 from climb.planner.dtar import simulation as S
 
 # Table 4.1, straight-tube column, typed in again here (independent of DEFAULTS)
@@ -234,7 +236,7 @@ def test_bad_input(bad, name):
 
 
 def test_parameter_map_small(tmp_path):
-    res = D.parameter_map(None, "d_wall", "h", (0.0131, 0.0150), (0.004, 0.016), n=7)
+    res = DM.parameter_map(None, "d_wall", "h", (0.0131, 0.0150), (0.004, 0.016), n=7)
     assert res["omega_min"].shape == (7, 7)
     # spot check one grid point against analyse
     a = D.analyse({"d_wall": res["x"][2], "h": res["y"][3]})
@@ -242,7 +244,7 @@ def test_parameter_map_small(tmp_path):
         assert res["omega_min"][3, 2] == pytest.approx(
             max(a["omega_min_rotation"], a["omega_min_jamming"]))
     assert res["valid"].any() and (~res["valid"]).any()
-    out = D.plot_map(res, str(tmp_path / "m.png"))
+    out = DF.plot_map(res, str(tmp_path / "m.png"))
     assert os.path.getsize(out) > 10000
 
 

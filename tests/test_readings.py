@@ -112,7 +112,7 @@ def test_dtar_force_direction_readings():
     """Perpendicular to the body (Eq 4.8's sec theta_m, the default) against horizontal: the LP
     threshold for each, checked against an independent hand statics: with the force
     horizontal, the jam threshold is the LP's with the phase that makes u = (1, 0)."""
-    from climb.planner.dtar import conditions as dtar
+    from climb.modelgen import dtar
     p = dtar.resolve_params()
     th = dtar.theta_m(p)
     perp = dtar.jamming_omega_min(p, direction="perpendicular")

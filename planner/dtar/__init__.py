@@ -1,6 +1,7 @@
-"""The DTAR's own analysis (Chapter 4): its climbing conditions are closed forms and a linear
-program, not a hybrid map. `conditions` holds the analytic conditions and parameter maps,
-`simulation` the jammed-climb simulation of Sec 4.4.
+"""The DTAR's own analysis (Chapter 4), which is not a hybrid map: two-parameter maps of its
+climbing conditions (`maps`) and the jammed-climb simulation of Sec 4.4 (`simulation`). The
+conditions themselves (closed forms and a linear program) are the DTAR's model and live in
+`climb.modelgen.dtar`, where the audit reads them too; the figures are `planner.figures.dtar`.
 
-Imports nothing else of planner.
+Imports nothing else of planner; from modelgen only the sympy-free `climb.modelgen.dtar`.
 """

@@ -25,7 +25,7 @@ dissipation.  The small mixed LCP is solved with projected Gauss-Seidel (fixed
 iteration order, warm start from the previous step -> deterministic).  Positions
 are then advanced with the new velocity (semi-implicit Euler).
 
-No sympy; only numpy + matplotlib (for the figure).
+No sympy; only numpy (the figure is climb.planner.figures.dtar.plot_simulation).
 """
 
 from __future__ import annotations
@@ -35,11 +35,10 @@ from typing import Dict, Iterable, List, Optional
 
 import numpy as np
 
-from .conditions import MEASURED_V_SEC_4_4_1, resolve_params, theta_m
+from climb.modelgen.dtar import resolve_params
 
 __all__ = ["PLACEMENTS", "COMPARISON_POINTS", "placement_z", "simulate",
-           "simulate_placements", "compare_with_conditions",
-           "plot_simulation"]
+           "simulate_placements", "compare_with_conditions"]
 
 #: The three eccentric-mass placements of Fig. 4.5 (see :func:`placement_z`).
 PLACEMENTS = ("below", "between", "above")
@@ -228,92 +227,6 @@ def simulate_placements(params: Optional[dict] = None, t_end: float = 0.3,
             for pl in PLACEMENTS}
 
 
-def plot_simulation(results, path: str = "dtar_simulation.png", dpi: int = 200,
-                    v_eq413: Optional[float] = None) -> str:
-    """Fig.-4.5-like figure: y(t) of the placements, tilt angle traces, and body
-    snapshots in the tube.  ``results``: dict placement -> simulate() result
-    (e.g. from :func:`simulate_placements`) or a list of results."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Polygon
-
-    if not isinstance(results, dict):
-        results = {f"z_ecc={r['z_ecc'] * 1e3:.1f} mm": r for r in results}
-    labels = {"below": "below bottom O-ring", "between": "between O-rings",
-              "above": "above top O-ring"}
-    colors = ["tab:red", "tab:orange", "tab:green", "tab:blue", "tab:purple"]
-    fig = plt.figure(figsize=(11, 6.2), constrained_layout=True)
-    gs = fig.add_gridspec(2, 4, width_ratios=[2.2, 1, 1, 1])
-    ax_y = fig.add_subplot(gs[0, 0])
-    ax_a = fig.add_subplot(gs[1, 0], sharex=ax_y)
-    for j, (name, r) in enumerate(results.items()):
-        col = colors[j % len(colors)]
-        lab = f"{labels.get(name, name)}: {r['climb_rate']:+.3f} m/s"
-        ax_y.plot(r["t"] * 1e3, r["y"] * 1e3, color=col, lw=1.4, label=lab)
-        ax_a.plot(r["t"] * 1e3, np.degrees(r["angle"]), color=col, lw=0.8)
-    first = next(iter(results.values()))
-    if v_eq413 is None:
-        from .conditions import climb_rate
-        v_eq413 = climb_rate(first["params"])
-    t0 = first["t_transient"]
-    tt = np.array([t0, first["t"][-1]])
-    if v_eq413 is not None:
-        y0 = np.interp(t0, first["t"], results.get("above", first)["y"])
-        ax_y.plot(tt * 1e3, (y0 + v_eq413 * (tt - t0)) * 1e3, "k--", lw=1,
-                  label=f"Eq. 4.13: {v_eq413:.3f} m/s")
-    y0 = np.interp(t0, first["t"], results.get("above", first)["y"])
-    ax_y.plot(tt * 1e3, (y0 + MEASURED_V_SEC_4_4_1 * (tt - t0)) * 1e3, "k:", lw=1,
-              label=f"measured (Sec. 4.4.1): {MEASURED_V_SEC_4_4_1} m/s")
-    ax_y.axhline(0.0, color="g", lw=0.8)
-    ax_y.axvline(t0 * 1e3, color="0.6", lw=0.6, ls="-.")
-    ax_y.set_ylabel("centre height $y$ [mm]")
-    ax_y.legend(fontsize=7.5, loc="best")
-    ax_y.set_title("vertical position (green: start height)", fontsize=9)
-    tm = theta_m(first["params"])
-    if tm is not None:
-        for sgn in (1, -1):
-            ax_a.axhline(sgn * math.degrees(tm), color="k", lw=0.6, ls="--")
-    ax_a.set_ylabel("tilt [deg]  (dashed: $\\pm\\theta_m$)")
-    ax_a.set_xlabel("time [ms]")
-    # snapshots
-    p = first["params"]
-    d, w, h = p["d_wall"], p["w"], p["h"]
-    span = max(r["y"].max() - r["y"].min() for r in results.values()) + 2 * h
-    for j, (name, r) in enumerate(list(results.items())[:3]):
-        ax = fig.add_subplot(gs[:, 1 + j])
-        col = colors[j % len(colors)]
-        n = len(r["t"])
-        idx = np.linspace(0, n - 1, 7).astype(int)
-        ymin, ymax = r["y"].min(), r["y"].max()
-        for a, i in enumerate(idx):
-            c, s = math.cos(r["angle"][i]), math.sin(r["angle"][i])
-            pts = [(-w / 2, -h / 2), (w / 2, -h / 2), (w / 2, h / 2), (-w / 2, h / 2)]
-            P = [((r["x"][i] + c * bx - s * by) * 1e3, (r["y"][i] + s * bx + c * by) * 1e3)
-                 for bx, by in pts]
-            ax.add_patch(Polygon(P, closed=True, fc=col, ec="k",
-                                 alpha=0.15 + 0.8 * a / (len(idx) - 1), lw=0.6))
-            ze = r["z_ecc"]
-            ax.plot((r["x"][i] - s * ze) * 1e3, (r["y"][i] + c * ze) * 1e3, "k.", ms=3)
-        ax.axvline(-d / 2 * 1e3, color="k", lw=2)
-        ax.axvline(d / 2 * 1e3, color="k", lw=2)
-        ax.axhline(0.0, color="g", lw=0.8)
-        ax.set_xlim(-d / 2 * 1e3 - 1.5, d / 2 * 1e3 + 1.5)
-        mid = 0.5 * (ymin + ymax)
-        ax.set_ylim((mid - span / 2) * 1e3, (mid + span / 2) * 1e3)
-        ax.set_aspect("equal")
-        ax.set_title(labels.get(name, name).replace(" O-", "\nO-"), fontsize=8.5)
-        ax.set_xlabel("x [mm]")
-        if j == 0:
-            ax.set_ylabel("y [mm]")
-    fig.suptitle("DTAR planar contact simulation (velocity-level Coulomb LCP, PGS); right: "
-                 f"7 snapshots over 0-{first['t'][-1] * 1e3:.0f} ms, darker = later, "
-                 "dot = eccentric mass", fontsize=9.5)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
-
-
 #: Points compared in docs/dtar.md (simulation vs the analytic conditions).
 COMPARISON_POINTS = (
     ("Table 4.1", {}),
@@ -338,9 +251,9 @@ def compare_with_conditions(points: Optional[Iterable] = None, full: bool = Fals
 
     ``full=False``: 0.3 s simulated, dt = 2e-5 s (a few seconds per point);
     ``full=True``: 1.0 s, dt = 1e-5 s.  Returns one dict per point with the
-    :func:`planner.dtar.conditions.analyse` keys plus ``label``, ``params``, ``V_sim``.
+    :func:`modelgen.dtar.analyse` keys plus ``label``, ``params``, ``V_sim``.
     """
-    from .conditions import analyse
+    from climb.modelgen.dtar import analyse
 
     t_end, dt = (1.0, 1e-5) if full else (0.3, 2e-5)
     rows = []

@@ -371,7 +371,7 @@ def parkourbot_fig56(out, fast, log):
 
 def dtar_readings(out, fast, log):
     """DTAR Eq 4.14 and the eccentric force's direction (item 7)."""
-    from ..dtar import conditions as dtar
+    from climb.modelgen import dtar
     p = dtar.resolve_params()
     v = dtar.climb_rate(p)
     perp = dtar.jamming_omega_min(p, direction="perpendicular")

@@ -15,11 +15,17 @@ Implements Chapter 4 ("DTAR") of the thesis *Minimalistic Dynamic Climbing*:
                                       docs/dtar.md; it is *not* right as printed)
 * ``climb_rate``                   -- Eq. 4.13
 * ``analyse``                      -- all of the above for one parameter set
-* ``parameter_map`` / ``plot_map`` -- 2-D parameter sweeps and their figure
+
+The parameter maps over these conditions are ``climb.planner.dtar.maps``, their figure
+``climb.planner.figures.dtar``.
+
+It lives in modelgen because it is the DTAR's model (Chapter 4's conditions are closed forms
+and a linear program, not a Lagrangian spec), and the audit recomputes the thesis's DTAR tables
+from it; planner's DTAR analysis builds on it. It never imports sympy, so planner may use it.
 
 All quantities are SI.  Every public function takes a *partial* parameter dict that
 is merged over :data:`DEFAULTS` (Table 4.1, straight-tube column).  This module uses
-only numpy/scipy/matplotlib (never sympy).
+only numpy/scipy (never sympy).
 
 Geometry conventions (see docs/dtar.md, "Contact geometry")
 -----------------------------------------------------------
@@ -48,7 +54,7 @@ Friction cones: edges ``n_i +/- mu t`` with ``t = (0, 1)``.  Wrenches are
 from __future__ import annotations
 
 import math
-from typing import Dict, Iterable, Optional, Tuple
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 
@@ -78,9 +84,6 @@ __all__ = [
     "gait_validity",
     "climb_rate",
     "analyse",
-    "default_range",
-    "parameter_map",
-    "plot_map",
 ]
 
 #: name -> (unit, description).  ``L``, ``alpha`` and ``I`` default to ``None``
@@ -562,148 +565,3 @@ def analyse(params: Optional[dict] = None) -> dict:
         "limiting_condition": limiting,
         "reason": reason,
     }
-
-
-# ------------------------------------------------------------------ parameter map
-def default_range(name: str, params: Optional[dict] = None) -> Tuple[float, float]:
-    """Default sweep range of a map axis: d_wall (w + 0.1 mm, 1.11 d_wall) [13.1-15
-    mm for Table 4.1], h (4, 16 mm) for Table 4.1 (0.5x-2x), otherwise 0.5x-1.5x
-    the base value (alpha: 0-pi/2)."""
-    p = resolve_params(params)
-    if name not in PARAMETERS:
-        raise ValueError(f"unknown DTAR parameter {name!r} for the map axis")
-    if name == "d_wall":
-        return (p["w"] + 1e-4, 1.11 * p["d_wall"])
-    if name == "h":
-        return (0.5 * p["h"], 2.0 * p["h"])
-    if name == "alpha":
-        return (0.0, 0.5 * math.pi)
-    v = p[name]
-    if v == 0.0:
-        return (0.0, 1.0)
-    return (0.5 * v, 1.5 * v)
-
-
-def parameter_map(params: Optional[dict] = None, xname: str = "d_wall",
-                  yname: str = "h", xrange: Optional[Iterable[float]] = None,
-                  yrange: Optional[Iterable[float]] = None, n: int = 41) -> dict:
-    """Sweep two parameters on an n x n grid (ranges default to
-    :func:`default_range`).
-
-    Returns dict with ``x``, ``y`` (1-D), and 2-D arrays indexed ``[iy, ix]``:
-    ``omega_min`` (max of rotation and jamming minima, NaN where the geometry is
-    invalid), ``omega_min_rotation``, ``omega_min_jamming``, ``climb_rate``
-    (Eq. 4.13, NaN where invalid), ``valid`` (geometry allows the gait),
-    ``gait_holds`` (valid and omega above both minima), plus ``xname``,
-    ``yname``, ``omega`` and the resolved base ``params``.
-    """
-    base = resolve_params(params)
-    for nm in (xname, yname):
-        if nm not in PARAMETERS:
-            raise ValueError(f"unknown DTAR parameter {nm!r} for the map axis")
-    if xname == yname:
-        raise ValueError(f"map axes must differ, got {xname!r} twice")
-    if xrange is None:
-        xrange = default_range(xname, params)
-    if yrange is None:
-        yrange = default_range(yname, params)
-    n = int(n)
-    if n < 2:
-        raise ValueError(f"parameter 'n' must be >= 2, got {n}")
-    xs = np.linspace(float(xrange[0]), float(xrange[1]), n)
-    ys = np.linspace(float(yrange[0]), float(yrange[1]), n)
-    shape = (n, n)
-    om_rot = np.full(shape, np.nan)
-    om_jam = np.full(shape, np.nan)
-    V = np.full(shape, np.nan)
-    valid = np.zeros(shape, bool)
-    user = {k: v for k, v in (params or {}).items()}
-    for iy, yv in enumerate(ys):
-        for ix, xv in enumerate(xs):
-            pp = dict(user)
-            pp[xname] = xv
-            pp[yname] = yv
-            a = analyse(pp)
-            om_rot[iy, ix] = a["omega_min_rotation"]
-            if a["omega_min_jamming"] is not None:
-                om_jam[iy, ix] = a["omega_min_jamming"]
-            ok = a["limiting_condition"] is not None   # geometry allows the gait
-            valid[iy, ix] = ok
-            if ok:
-                V[iy, ix] = climb_rate(pp)   # Eq. 4.13 rate the gait would have
-    om = np.where(valid, np.fmax(om_rot, om_jam), np.nan)
-    omega = base["omega"] if xname != "omega" and yname != "omega" else None
-    if omega is None:
-        grid_om = np.meshgrid(xs, ys)[0 if xname == "omega" else 1]
-        holds = valid & (grid_om > om)
-    else:
-        holds = valid & (omega > om)
-    return {"x": xs, "y": ys, "xname": xname, "yname": yname,
-            "omega_min": om, "omega_min_rotation": om_rot, "omega_min_jamming": om_jam,
-            "climb_rate": V, "valid": valid, "gait_holds": holds,
-            "omega": base["omega"], "params": base}
-
-
-_AXIS_SCALE = {"m": (1e3, "mm"), "kg": (1e3, "g")}
-
-
-def _axis(name):
-    unit = PARAMETERS[name][0]
-    s, u = _AXIS_SCALE.get(unit, (1.0, unit))
-    sym = {"d_wall": "$d_\\mathrm{wall}$", "l_e": "$l_e$", "mu": "$\\mu$",
-           "omega": "$\\omega$", "alpha": "$\\alpha$"}.get(name, f"${name}$")
-    return s, f"{sym} [{u}]"
-
-
-def plot_map(result: Optional[dict] = None, path: str = "dtar_map.png",
-             params: Optional[dict] = None, xname: str = "d_wall", yname: str = "h",
-             xrange=None, yrange=None, n: int = 41,
-             dpi: int = 200) -> str:
-    """Write a two-panel PNG (minimum omega, climbing rate) of a parameter map.
-
-    Pass a :func:`parameter_map` result, or the arguments to compute one.  The
-    region where the gait holds at the given omega is hatched; the region where
-    the geometry excludes the gait (wedged / theta_m undefined / no clearance) is
-    grey; the Table 4.1 point is marked.  Returns ``path``.
-    """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    if result is None:
-        result = parameter_map(params, xname, yname, xrange, yrange, n)
-    xname, yname = result["xname"], result["yname"]
-    sx, xl = _axis(xname)
-    sy, yl = _axis(yname)
-    X, Y = np.meshgrid(result["x"] * sx, result["y"] * sy)
-    fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.3), constrained_layout=True)
-    panels = [("omega_min", "minimum $\\omega$ [rad/s]  (max of Eq. 4.7, LP jamming)",
-               "viridis", 1.0),
-              ("climb_rate", "climbing rate $V$ (Eq. 4.13) [m/s]", "magma", 1.0)]
-    base = result["params"]
-    for ax, (key, title, cmap, s) in zip(axes, panels):
-        Z = np.ma.masked_invalid(result[key] * s)
-        ax.set_facecolor("0.82")
-        if Z.count() > 1:
-            cs = ax.pcolormesh(X, Y, Z, cmap=cmap, shading="auto")
-            cb = fig.colorbar(cs, ax=ax)
-            cb.set_label(title)
-        holds = result["gait_holds"].astype(float)
-        if holds.any() and not holds.all():
-            ax.contourf(X, Y, holds, levels=[0.5, 1.5], colors="none",
-                        hatches=["//"])
-            ax.contour(X, Y, holds, levels=[0.5], colors="w", linewidths=1.2)
-        elif holds.all():
-            ax.contourf(X, Y, holds, levels=[0.5, 1.5], colors="none", hatches=["//"])
-        bx, by = base.get(xname), base.get(yname)
-        if bx is not None and by is not None:
-            ax.plot([bx * sx], [by * sy], marker="*", ms=13, mfc="c", mec="k")
-        ax.set_xlabel(xl)
-        ax.set_ylabel(yl)
-        ax.set_title(title.split("  ")[0], fontsize=10)
-    fig.suptitle(f"DTAR gait map: hatched = gait holds at $\\omega$ = "
-                 f"{result['omega']:g} rad/s; grey = geometry excludes the Fig. 4.2 "
-                 f"gait (wedged / no $\\theta_m$); star = Table 4.1", fontsize=9.5)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
