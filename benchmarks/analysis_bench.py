@@ -29,7 +29,8 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     from climb.bench import careful_scipy_dsac
-    from climb.planner.analysis.continuation import continue_branch, model_problem
+    from climb.planner.analysis.continuation import continue_branch
+    from climb.planner.analysis.problems import model_problem
     from climb.planner.sim.model import load_model
     from climb.planner.sim.poincare import find_fixed_point
     from climb.planner.analysis.sweep import orbit_diagram

@@ -578,7 +578,8 @@ def _param_value(m, p, name):
 
 
 def cmd_continue(args):
-    from climb.planner.analysis.continuation import branches_to_dict, continue_branch, model_problem
+    from climb.planner.analysis.continuation import branches_to_dict, continue_branch
+    from climb.planner.analysis.problems import model_problem
     from climb.planner.sim.poincare import NoOrbit
     from climb.planner.sim.progress import Progress
     m, p, controls = _model_and_params(args)

@@ -14,7 +14,7 @@ from conftest import model
 
 
 def _shifted_logistic(mu):
-    from climb.planner.analysis.continuation import MapProblem
+    from climb.planner.analysis.problems import MapProblem
     return MapProblem(lambda x, r: r * x * (1 - x) + mu, lambda x, r: np.array([[r * (1 - 2 * x[0])]]),
                       lambda x, r: x * (1 - x))
 
@@ -44,7 +44,8 @@ def test_doubling_curve_of_the_shifted_logistic_map():
 
 def test_dsac_doubling_curve_in_omega_and_amplitude_matches_one_parameter_location():
     from climb.planner.analysis.bifurcation import continue_curve
-    from climb.planner.analysis.continuation import continue_branch, model_problem
+    from climb.planner.analysis.continuation import continue_branch
+    from climb.planner.analysis.problems import model_problem
     m = model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 25.5})
     pb, z0, lam0 = model_problem(m, "release", p, "omega", guesses=[[0.4339, -4.71, 3.50]])

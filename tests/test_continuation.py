@@ -27,7 +27,7 @@ PY = sys.executable
 
 
 def _map(f, df, dfl, period=1):
-    from climb.planner.analysis.continuation import MapProblem
+    from climb.planner.analysis.problems import MapProblem
     return MapProblem(f, df, dfl, period)
 
 
@@ -110,7 +110,8 @@ def test_doubling_criticality_of_the_normal_forms(sign, expected):
 @lru_cache(maxsize=None)
 def dsac_doubling():
     """The DSAC period-1 branch at I1 = 1e-3 continued over omega in [24.5, 27], no switching."""
-    from climb.planner.analysis.continuation import continue_branch, model_problem
+    from climb.planner.analysis.continuation import continue_branch
+    from climb.planner.analysis.problems import model_problem
     m = model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10})
     pb, z0, lam0 = model_problem(m, "release", p, "omega", guesses=[DSAC_GUESS])
@@ -233,7 +234,7 @@ def test_cli_continue_bad_input_is_one_line(argv, needle):
     ("parkourbot", "touchdown", {}, "zeta0_hat", [-0.4555, -0.1347]),            # guard and reset only
 ])
 def test_parameter_column_by_ad_matches_central_difference(name, section, settings, param, guess):
-    from climb.planner.analysis.continuation import model_problem
+    from climb.planner.analysis.problems import model_problem
     m = model(name)
     pb, z0, lam0 = model_problem(m, section, m.with_params(settings), param, guesses=[guess])
     exact = pb.dlambda(z0, lam0)

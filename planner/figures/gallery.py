@@ -22,7 +22,8 @@ DEG = np.pi / 180
 
 
 def _continue(model, section, p, name, lo, hi, guesses, period=1, switch=True):
-    from ..analysis.continuation import branches_to_dict, continue_branch, model_problem
+    from ..analysis.continuation import branches_to_dict, continue_branch
+    from ..analysis.problems import model_problem
     pb, z0, lam0 = model_problem(model, section, p, name, period=period, guesses=guesses)
     branches, bifs = continue_branch(pb, z0, lam0, lo, hi, switch=switch)
     return pb, branches, bifs, branches_to_dict(model.name, name, branches, bifs,
@@ -99,7 +100,8 @@ def dsac_inertia(out, fast, log):
 
 def _doubling_curve(mu_name, lo, hi, strict_entry=True):
     from ..analysis.bifurcation import continue_curve, crossing
-    from ..analysis.continuation import continue_branch, model_problem
+    from ..analysis.continuation import continue_branch
+    from ..analysis.problems import model_problem
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 25.5})
     pb, z0, lam0 = model_problem(m, "release", p, "omega", guesses=[[0.4339, -4.71, 3.50]],
