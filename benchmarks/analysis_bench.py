@@ -32,7 +32,7 @@ def main(argv=None):
     from climb.planner.analysis.continuation import continue_branch
     from climb.planner.analysis.problems import model_problem
     from climb.planner.sim.model import load_model
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     from climb.planner.analysis.sweep import orbit_diagram
 
     m = load_model("dsac")

@@ -25,7 +25,7 @@ import numpy as np
 def scipy_map_seconds(repeats=5):
     from climb.bench import CASE, careful_scipy_dsac
     from climb.planner.sim.model import load_model
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     m = load_model("dsac")
     p = m.with_params(CASE)
     s = np.array(find_fixed_point(m, "release", p).points[0])

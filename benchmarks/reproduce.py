@@ -10,7 +10,8 @@ import numpy as np
 
 warnings.simplefilter("ignore")
 from climb.planner.sim.model import load_model  # noqa: E402
-from climb.planner.sim.poincare import NoOrbit, Section, find_fixed_point, poincare_map  # noqa: E402
+from climb.planner.sim.poincare import NoOrbit, Section, poincare_map  # noqa: E402
+from climb.planner.sim.shooting import find_fixed_point
 
 DEG = math.pi / 180
 

@@ -17,7 +17,8 @@ import numpy as np
 
 from climb.planner.sim.accuracy import DEFAULT_ATOL, DEFAULT_RTOL, find_verified_fixed_point
 from climb.planner.sim.model import Model, load_model
-from climb.planner.sim.poincare import Orbit, Section, orbit_to_dict, poincare_map
+from climb.planner.sim.poincare import Section, poincare_map
+from climb.planner.sim.shooting import Orbit, orbit_to_dict
 
 __all__ = ["Robot", "load"]
 

@@ -191,7 +191,8 @@ def _process_ceiling(eng, S, P, many, rounds=7):
 def run_bench(repeats=20):
     from climb.planner.sim.batch import batch_map, compiled_engine
     from climb.planner.sim.model import load_model
-    from climb.planner.sim.poincare import Section, find_fixed_point, poincare_map
+    from climb.planner.sim.poincare import Section, poincare_map
+    from climb.planner.sim.shooting import find_fixed_point
 
     m = load_model("dsac")
     p = m.with_params(CASE)

@@ -319,7 +319,8 @@ def _default_section(m, name):
 
 def cmd_fixed_point(args):
     from climb.planner.sim.accuracy import AccuracyError, find_verified_fixed_point
-    from climb.planner.sim.poincare import NoOrbit, orbit_to_dict
+    from climb.planner.sim.poincare import NoOrbit
+    from climb.planner.sim.shooting import orbit_to_dict
     m, p, controls = _model_and_params(args)
     section = _default_section(m, args.section)
     period = args.period
@@ -365,7 +366,7 @@ def cmd_simulate(args):
     if guesses:
         s0 = np.array(guesses[0], dtype=float)
     else:
-        from climb.planner.sim.poincare import default_guesses
+        from climb.planner.sim.shooting import default_guesses
         starts = default_guesses(m, section, p)
         if not starts:
             raise CliError(f"no point of the {section.name} section's search box completes a single map of "

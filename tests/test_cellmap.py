@@ -12,7 +12,7 @@ from climb.planner.sim.batch import batch_map
 from climb.planner.planning.cellmap import (CellMap, Chart, Grid, basins, cell_map, check_groups, erode, margin_at,
                                    parse_grid, unravel)
 from climb.planner.sim.model import ModelError
-from climb.planner.sim.poincare import find_fixed_point
+from climb.planner.sim.shooting import find_fixed_point
 
 
 def test_unravel_finds_the_cycles_of_a_hand_built_pointer_graph():
@@ -163,7 +163,8 @@ def test_a_shooting_iterate_with_a_nan_duration_is_a_failed_iterate_not_a_crash(
     # find_fixed_point; now the iterate has a non-finite residual, the solver fails, and the
     # NoOrbit reason says why
     from climb.planner.sim.integrate import phase_flow
-    from climb.planner.sim.poincare import Section, Shooting, _sequence_of, poincare_map
+    from climb.planner.sim.poincare import Section, poincare_map
+    from climb.planner.sim.shooting import Shooting, _sequence_of
     p = slip.with_params({"alpha0": "70deg"})
     orb = find_fixed_point(slip, "apex", p, guesses=[[0.945]])
     sec = Section(slip, "apex")

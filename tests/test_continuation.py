@@ -148,7 +148,7 @@ def test_dsac_doubling_located_against_finite_difference_multipliers():
     # on either side (1e-4 away) the finite-difference multiplier straddles -1
     crit = []
     for dw in (-1e-3, 1e-3):
-        from climb.planner.sim.poincare import find_fixed_point
+        from climb.planner.sim.shooting import find_fixed_point
         o = find_fixed_point(m, "release", m.with_params({"omega": w + dw}, base=p), guesses=[s])
         mu = np.linalg.eigvals(_fd_jacobian(m, pb.section, o.points[0], m.with_params({"omega": w + dw}, base=p)))
         crit.append(mu[np.argmin(np.abs(mu + 1))].real)
@@ -182,7 +182,7 @@ def test_dsac_forward_iteration_on_both_sides_of_the_doubling():
 
 
 def test_dsac_branch_is_the_orbit_found_by_shooting():
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     m, p, pb, branches, bifs = dsac_doubling()
     q = branches[0].points[len(branches[0].points) // 2]
     o = find_fixed_point(m, "release", m.with_params({"omega": q.value}, base=p), guesses=[q.orbit.points[0]])

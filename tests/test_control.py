@@ -17,7 +17,7 @@ DRAG = {"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770}
 
 
 def _setup():
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     m = model("parkourbot")
     p = m.with_params(DRAG)
     o = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS])
@@ -26,7 +26,7 @@ def _setup():
 
 def test_pi_height_control_holds_55_cm_at_the_jump_in_place_input():
     from climb.planner.analysis.control import PID, closed_loop
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     m, p, o = _setup()
 
     def climb(u):

@@ -42,7 +42,8 @@ def gait3(name):
     """(model, params, Section, s*, x0) of the stable period-1 gaits of dsac, parkourbot, slip."""
     if name in ("dsac", "parkourbot"):
         return gait(name)
-    from climb.planner.sim.poincare import Section, find_fixed_point
+    from climb.planner.sim.poincare import Section
+    from climb.planner.sim.shooting import find_fixed_point
     m, p = slip_params()
     o = find_fixed_point(m, "apex", p, guesses=[[0.95]])
     sec = Section(m, "apex")
@@ -299,7 +300,7 @@ def test_batch_threads_and_per_point_parameters():
 
 def test_fixed_point_from_the_compiled_newton_is_the_shooting_one():
     """find_fixed_point runs Newton on the compiled map; the CasADi shooting finds the same orbit."""
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     m, p, sec, s, _x = gait("dsac")
     o = find_fixed_point(m, "release", p, guesses=[s + 1e-3], warmup=0)
     eng = engine(m)
@@ -383,7 +384,7 @@ def test_spec_with_a_ten_times_too_long_time_scale_is_still_accurate(tmp_path):
     from climb.modelgen.emit import write_spec
     from climb.modelgen.spec import spec_path
     from climb.planner.sim.model import load_model
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     text = spec_path("dsac").read_text()
     assert text.count('time = "1/omega"') == 1
     (tmp_path / "dsac.toml").write_text(text.replace('time = "1/omega"', 'time = "10/omega"'))

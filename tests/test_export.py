@@ -88,7 +88,8 @@ def test_dsac_bench_times_the_golden_work_and_refuses_a_wrong_answer(tmp_root):
 
 
 def test_dsac_poincare_maps_the_fixed_point_onto_itself(tmp_root):
-    from climb.planner.sim.poincare import Section, find_fixed_point, poincare_map
+    from climb.planner.sim.poincare import Section, poincare_map
+    from climb.planner.sim.shooting import find_fixed_point
     out, _ = exported("dsac", tmp_root)
     m = model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10})

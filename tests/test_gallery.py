@@ -24,7 +24,7 @@ def _climb(*args, timeout=900):
 
 
 def test_reproduce_two_entries(tmp_path):
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     r = _climb("reproduce", "--fast", "--only", "parkourbot_fig56,dtar_readings", "--out", str(tmp_path), "--json")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
@@ -42,7 +42,7 @@ def test_parkourbot_default_is_the_gallerys_drag_reading():
     # the captions call the drag reading (c_psi = 0, c_zeta_hat = c_t_hat = 0.4770) the spec's
     # default: the default parameters give its multiplier to the 4 printed digits, and the
     # torque reading one --set away does not (Fig 5.6 (a): 0.9007 printed)
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     m = model("parkourbot")
     g = [-0.4555, -0.1347]
     drag = find_fixed_point(m, "touchdown", m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770}),

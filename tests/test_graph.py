@@ -15,7 +15,7 @@ import pytest
 
 from climb.planner.planning.graph import build_graph, load_graph, node_task
 from climb.planner.sim.model import ModelError
-from climb.planner.sim.poincare import find_fixed_point
+from climb.planner.sim.shooting import find_fixed_point
 from climb.planner.planning.tasks import Cache, run_tasks
 
 PK = {"zeta0_hat": 0.85}

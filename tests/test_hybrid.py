@@ -147,7 +147,8 @@ class RefSim:
 @lru_cache(maxsize=None)
 def gait(name):
     """(model, params, Section, s*, x0) of the stable period-1 gait of dsac / parkourbot."""
-    from climb.planner.sim.poincare import Section, find_fixed_point
+    from climb.planner.sim.poincare import Section
+    from climb.planner.sim.shooting import find_fixed_point
     if name == "dsac":
         m = model("dsac")
         p = m.with_params(DSAC_SET)

@@ -53,7 +53,8 @@ def test_periodic_is_for_angles_of_the_base_coordinates(tmp_path):
 
 def test_dsac_release_points_a_turn_apart_are_one_point_and_map_alike():
     from climb.planner.sim.model import load_model
-    from climb.planner.sim.poincare import Section, find_fixed_point, poincare_map
+    from climb.planner.sim.poincare import Section, poincare_map
+    from climb.planner.sim.shooting import find_fixed_point
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10.0})
     sec = Section(m, "release")

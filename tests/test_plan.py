@@ -231,7 +231,8 @@ def test_sec_6_1_step_down_with_a_real_drop(slip, tmp_path):
 def test_sec_6_1_energy_window_by_direct_simulation(slip, E, fails):
     # below E = 1677.9 J the 69.1429 deg gait survives a real 2 cm drop; inside the window it fails
     # on the first leap over the lower ground (the apex falls below touch-down height)
-    from climb.planner.sim.poincare import Section, find_fixed_point, poincare_map
+    from climb.planner.sim.poincare import Section, poincare_map
+    from climb.planner.sim.shooting import find_fixed_point
     p = slip.with_params({"alpha0": "69.1429deg", "E": E})
     orb = find_fixed_point(slip, "apex", p, guesses=[[0.945]], warmup=0)
     assert -1 < orb.multipliers[0].real < 0          # Fig 6.4a: stable on level ground

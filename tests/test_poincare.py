@@ -35,7 +35,8 @@ PK2_CONTROLS = [{"zeta0_hat": 0.87, "psi0": 30 * DEG}, {"zeta0_hat": 0.90, "psi0
 @lru_cache(maxsize=None)
 def orbit(name):
     """(model, params, section, controls, Orbit)."""
-    from climb.planner.sim.poincare import Section, find_fixed_point
+    from climb.planner.sim.poincare import Section
+    from climb.planner.sim.shooting import find_fixed_point
     if name == "dsac":
         m = model("dsac")
         p = m.with_params(DSAC_SET)
@@ -56,7 +57,7 @@ def orbit(name):
         m = model("slip_hopper")
         p = m.with_params(PRINTED_G)
         # root by bracketing (independent of the shooting), quantities from orbit_at
-        from climb.planner.sim.poincare import orbit_at
+        from climb.planner.sim.shooting import orbit_at
         sec = Section(m, "apex")
         return m, p, sec, None, orbit_at(m, sec, np.array([_slip_default_root()]), p)
     raise KeyError(name)
@@ -165,7 +166,8 @@ def _slip_default_root():
 
 def test_slip_default_fixed_point_from_nearby_guess():
     """Shooting from y = 10.6 (the root is 10.6288) must find it or say NoOrbit, never crash."""
-    from climb.planner.sim.poincare import NoOrbit, find_fixed_point
+    from climb.planner.sim.poincare import NoOrbit
+    from climb.planner.sim.shooting import find_fixed_point
     m = model("slip_hopper")
     p = m.with_params(PRINTED_G)
     y_star = _slip_default_root()
@@ -181,7 +183,7 @@ def test_slip_default_fixed_point_from_nearby_guess():
 @pytest.mark.parametrize("name", ["dsac", "parkourbot", "parkourbot2", "slip"])
 def test_monodromy_is_schur_complement_of_shooting_jacobian(name):
     """DP = I + J_ss - J_sT J_TT^{-1} J_Ts at the converged shooting point."""
-    from climb.planner.sim.poincare import Shooting
+    from climb.planner.sim.shooting import Shooting
     m, p, sec, controls, o = orbit(name)
     tr = o.trajectory
     seq, durs, leap, t_prev = [], [], 0, 0.0
@@ -236,7 +238,7 @@ def test_fixed_point_is_periodic_for_scipy_reference(name):
 def test_period2_search_on_period1_orbit(name):
     """Either the period-1 point twice (then multipliers = squares of period-1 ones, chain
     rule) or a genuine 2-cycle whose points differ and swap under the map."""
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     m, p, sec, controls, o1 = orbit(name)
     o2 = find_fixed_point(m, sec.name, p, period=2, guesses=[o1.points[0]])
     a, b = (np.array(q) for q in o2.points)

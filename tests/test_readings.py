@@ -82,7 +82,7 @@ def test_nonlinear_drag_velocity_is_rejected_at_derivation(tmp_path):
 
 
 def _fig56(m, p):
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     a = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS]).max_abs_multiplier
     b = find_fixed_point(m, "touchdown", p, period=2, controls=[{"zeta0_hat": 0.87}, {"zeta0_hat": 0.90}],
                          guesses=[PK_GUESS]).max_abs_multiplier

@@ -57,7 +57,8 @@ def _dsac(omega):
 
 def test_dsac_largest_exponent_at_a_stable_orbit_is_log_of_multiplier_modulus():
     from climb.planner.analysis.lyapunov import largest_exponent
-    from climb.planner.sim.poincare import Section, find_fixed_point
+    from climb.planner.sim.poincare import Section
+    from climb.planner.sim.shooting import find_fixed_point
     m, p = _dsac(10)
     o = find_fixed_point(m, "release", p, guesses=[DSAC_GUESS])
     lam = largest_exponent(m, Section(m, "release"), o.points[0], p, iterations=150)
@@ -85,7 +86,7 @@ def test_dsac_lyapunov_spectrum_compiled_monodromy_matches_casadi_monodromy():
 
 
 def test_orbit_diagram_period_one_at_omega_10():
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     from climb.planner.analysis.sweep import orbit_diagram
     m, p = _dsac(10)
     o = find_fixed_point(m, "release", p, guesses=[DSAC_GUESS])
@@ -101,7 +102,7 @@ def test_orbit_diagram_period_one_at_omega_10():
 
 
 def test_orbit_diagram_finds_the_coexisting_limping_gait_at_omega_23_3():
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     from climb.planner.analysis.sweep import orbit_diagram
     m, p = _dsac(23.3)
     p1 = find_fixed_point(m, "release", p, guesses=[[0.434, -4.41, 3.5008]])
@@ -129,7 +130,8 @@ def test_welch_peaks_of_a_sum_of_sines():
 
 
 def test_welch_period_two_gait_has_power_at_half_the_leap_frequency():
-    from climb.planner.sim.poincare import Section, find_fixed_point
+    from climb.planner.sim.poincare import Section
+    from climb.planner.sim.shooting import find_fixed_point
     from climb.planner.analysis.spectra import orbit_spectrum, peak_power
     m, p = _dsac(23.3)
     sec = Section(m, "release")

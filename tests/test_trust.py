@@ -240,7 +240,7 @@ def test_cli_fixed_point_json_carries_its_accuracy(cli):
 # -- positive-definite mass matrix -------------------------------------------------------------
 def test_indefinite_mass_matrix_refused_at_the_start(dsac):
     from climb.planner.sim.model import ModelError
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     p = dsac.default_params()
     p[dsac.param_index("I1")] = -1.0      # bypasses with_params: the physics check still holds
     with pytest.raises(ModelError) as exc:
@@ -283,7 +283,7 @@ def test_fast_spec_coarse_orbit_is_off_and_verified_orbit_is_right(fast_dsac, mo
     # engine's adaptive steps are not fooled by it: tests/test_engine.py)
     monkeypatch.setenv("CLIMB_ENGINE", "casadi")
     from climb.planner.sim.accuracy import find_verified_fixed_point
-    from climb.planner.sim.poincare import find_fixed_point
+    from climb.planner.sim.shooting import find_fixed_point
     true = find_fixed_point(model("dsac"), "release", model("dsac").with_params(DSAC_SET), guesses=[DSAC_GUESS])
     p = fast_dsac.with_params(DSAC_SET)
     rtol, atol = 1e-10, 1e-12

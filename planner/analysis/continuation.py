@@ -2,7 +2,7 @@
 detection, location and branch switching.
 
 The unknowns are y = (z, lambda): z the shooting unknowns of a period-k orbit (section point
-and phase durations, planner.sim.poincare.Shooting) and lambda the continued parameter or group.
+and phase durations, planner.sim.shooting.Shooting) and lambda the continued parameter or group.
 A step is Keller's: predictor y + ds t along the unit tangent t (the null vector of
 [dr/dz | dr/dlambda]), corrector Newton on r(z, lambda) = 0, t . (y - y_pred) = 0. dr/dz is
 the exact shooting Jacobian (CasADi AD through the Runge-Kutta flows and saltation); dr/dlambda
@@ -38,7 +38,8 @@ import numpy as np
 from scipy import optimize
 
 from ..sim.model import ModelError
-from ..sim.poincare import NoOrbit, find_fixed_point
+from ..sim.poincare import NoOrbit
+from ..sim.shooting import find_fixed_point
 from .problems import ShootingProblem
 
 BIFURCATION_TYPES = ("period_doubling", "fold", "neimark_sacker", "border_collision")
@@ -50,7 +51,7 @@ class BranchPoint:
     z: np.ndarray
     tangent: np.ndarray
     multipliers: np.ndarray
-    orbit: object = None               # planner.sim.poincare.Orbit for model problems
+    orbit: object = None               # planner.sim.shooting.Orbit for model problems
     monodromy: np.ndarray = field(repr=False, default=None)
 
     @property

@@ -1,7 +1,7 @@
 """Continuation problems: the residual r(z, lambda) = 0 of a periodic orbit and its derivatives.
 
 ShootingProblem is the multiple-shooting system of a generated model's period-k orbit (section
-point and phase durations, planner.sim.poincare.Shooting) with the exact shooting Jacobian;
+point and phase durations, planner.sim.shooting.Shooting) with the exact shooting Jacobian;
 ParamSensitivity its derivative in the continued parameter by CasADi forward AD through the same
 flows, guards, resets and section maps; MapProblem an explicit map (the tests' analytic
 examples). Each has evaluate/verify/doubled, which is all that planner.analysis.continuation
@@ -15,7 +15,8 @@ import numpy as np
 from ..sim.hybrid import Simulator
 from ..sim.integrate import phase_flow
 from ..sim.model import ModelError
-from ..sim.poincare import NoOrbit, Section, Shooting, _schedule, _sequence_of, find_fixed_point, orbit_at, poincare_map
+from ..sim.poincare import NoOrbit, Section, _schedule, poincare_map
+from ..sim.shooting import Shooting, _sequence_of, find_fixed_point, orbit_at
 class ShootingProblem:
     """Period-k orbits of a generated model's section map, continued in one parameter or group."""
 

@@ -25,7 +25,8 @@ import jinja2
 import numpy as np
 
 from ..sim.model import Model, ModelError
-from ..sim.poincare import NoOrbit, Section, default_guesses, find_fixed_point, monodromy, poincare_map
+from ..sim.poincare import NoOrbit, Section, monodromy, poincare_map
+from ..sim.shooting import default_guesses, find_fixed_point
 
 TEMPLATES = jinja2.Environment(
     loader=jinja2.FileSystemLoader(str(Path(__file__).resolve().parents[2] / "modelgen" / "templates")),

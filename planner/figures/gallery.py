@@ -236,7 +236,8 @@ def dsac_spectra(out, fast, log):
     """Fig 3.12 counterpart: Welch spectra of the period-1 and period-2 gaits."""
     import matplotlib.pyplot as plt
 
-    from ..sim.poincare import Section, find_fixed_point
+    from ..sim.poincare import Section
+    from ..sim.shooting import find_fixed_point
     from ..analysis.spectra import orbit_spectrum, peak_power
     m = load_model("dsac")
     sec = Section(m, "release")
@@ -321,7 +322,7 @@ def dsac_limping(out, fast, log, omega_entry):
 
 
 def _pk_fig56(m, p):
-    from ..sim.poincare import find_fixed_point
+    from ..sim.shooting import find_fixed_point
     a = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS]).max_abs_multiplier
     c2 = [{"zeta0_hat": 0.87}, {"zeta0_hat": 0.90}]
     b = find_fixed_point(m, "touchdown", p, period=2, controls=c2, guesses=[PK_GUESS]).max_abs_multiplier
@@ -467,7 +468,7 @@ def parkourbot_height_control(out, fast, log):
     import matplotlib.pyplot as plt
 
     from ..analysis.control import PID, closed_loop
-    from ..sim.poincare import find_fixed_point
+    from ..sim.shooting import find_fixed_point
     m = load_model("parkourbot")
     p = m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770})
     o = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS])
@@ -506,7 +507,8 @@ def _prototype_search(m, p, n, strict, leaps=500, discard=400):
     (max |mu| near 0.96), so after the transient the orbit diagram's period test (1e-6) still
     sees some starts as aperiodic or of a spurious long period."""
     from ..sim.model import ModelError
-    from ..sim.poincare import Section, find_fixed_point
+    from ..sim.poincare import Section
+    from ..sim.shooting import find_fixed_point
     from ..analysis.sweep import orbit_diagram
     sec = Section(m, "release")
     lo, hi = (np.array(v).ravel() for v in m.functions["section_release_search_box"](p))

@@ -10,7 +10,7 @@ every cell whose pointer chain ends in it.
 A pointer cycle is only a candidate: the raw cell mapping can show a cycle where the true map
 has no attractor (a slow drift, a saddle, a cell too coarse). Every group is checked against
 the true map: iterate from its centre, detect the period q, Newton on P^q (shooting, exact
-multipliers, planner.sim.poincare.find_fixed_point). Groups without a stable orbit are spurious and
+multipliers, planner.sim.shooting.find_fixed_point). Groups without a stable orbit are spurious and
 go to the sink; groups that converge to one true attractor are merged into it.
 
 Charts. A section of dimension 1 or 2 is its own chart. A section of dimension 3 whose points
@@ -33,7 +33,8 @@ from scipy.optimize import elementwise
 
 from ..sim.batch import BatchResult, batch_map
 from ..sim.model import Model, ModelError
-from ..sim.poincare import NoOrbit, Section, find_fixed_point
+from ..sim.poincare import NoOrbit, Section
+from ..sim.shooting import find_fixed_point
 
 
 # -- grids ------------------------------------------------------------------------------------

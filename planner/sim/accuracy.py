@@ -23,7 +23,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .model import Model, ModelError
-from .poincare import NoOrbit, Section, _schedule, find_fixed_point, monodromy, poincare_map
+from .poincare import NoOrbit, Section, _schedule, monodromy, poincare_map
+from .shooting import find_fixed_point
 
 DEFAULT_RTOL = 1e-8
 DEFAULT_ATOL = 1e-10
