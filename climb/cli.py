@@ -1081,6 +1081,9 @@ def build_parser():
     s.add_argument("--search", default="dijkstra", choices=("dijkstra", "astar"))
     s.add_argument("--plot", metavar="FILE.png", help="the simulated run (graph figures beside it)")
     s.set_defaults(func=cmd_plan)
+    # -- optimal design and control (issue 17) --
+    from climb import cli_optimize
+    cli_optimize.add_parser(sub)
     return ap
 
 
