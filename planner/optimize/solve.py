@@ -24,7 +24,7 @@ from ..sim.shooting import orbit_to_dict
 from . import motor as motor_profiles
 from .quantities import QUANTITIES, orbit_quantities
 from .starts import find_starts
-from .transcription import STABILITY_MARGIN, Design, GaitNLP, Guess
+from .transcription import SIGN_MARGIN, STABILITY_MARGIN, Design, GaitNLP, Guess
 from .verify import NotVerified, verify_optimum
 
 MAX_STEP_RATIO = 1.5       # re-mesh when the optimum's steps are this much coarser than the target
@@ -242,7 +242,7 @@ def active_constraints(problem, rec, verified):
             continue
         g = res["g"][tag.rows]
         lam = res["lam_g"][tag.rows]
-        if np.max(np.abs(g)) <= 1e-7 or np.max(np.abs(lam)) > 1e-6:
+        if np.min(np.abs(g)) <= 2 * SIGN_MARGIN or np.max(np.abs(lam)) > 1e-6:
             out.append({"kind": "event_sequence", "quantity": tag.name, "detail": tag.detail, "active": True,
                         "multiplier": float(np.sum(lam))})
     return out

@@ -39,6 +39,9 @@ STEP_FACTOR = 2.0
 # the Schur-Cohn conditions are kept this far above zero: strictly positive conditions are exact
 # (spectral radius < rho), while their closure also holds at degenerate points outside it
 STABILITY_MARGIN = 1e-8
+# a guard keeps its sign with this margin (relative to its scale along the orbit): an optimum on the
+# edge of its event sequence (a zero-length stance, a grazing) stays a gait the simulator confirms
+SIGN_MARGIN = 1e-6
 
 
 class Design:
@@ -149,7 +152,7 @@ class GaitNLP:
         self._build(guess, p0)
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.hessian_approximation": "limited-memory", "ipopt.tol": 1e-9,
-                "ipopt.acceptable_tol": 1e-6, "ipopt.max_iter": 400, "ipopt.mu_strategy": "adaptive",
+                "ipopt.acceptable_tol": 1e-6, "ipopt.max_iter": 150, "ipopt.mu_strategy": "adaptive",
                 "ipopt.constr_viol_tol": 1e-9}
         opts.update(ipopt or {})
         self.solver = ca.nlpsol("gait", "ipopt", {"x": self.w, "p": self.P, "f": self.f, "g": self.g}, opts)
@@ -249,7 +252,7 @@ class GaitNLP:
                     if sign == 0.0:
                         continue
                     kind = "entry_sign" if i == 0 else "sign"
-                    self._con(sign * G(X[:nx, i], p) / gscale[gname], 0, np.inf,
+                    self._con(sign * G(X[:nx, i], p) / gscale[gname], SIGN_MARGIN, np.inf,
                               Tag(kind, gname, f"guard {gname} keeps its sign at node {i} of phase {j} ({phase})"))
             # samples of the peak and floor quantities: every Runge-Kutta step of the phase
             S = ca.horzcat(X[:nx, 0], Xsteps[:nx, :])
