@@ -26,10 +26,12 @@ EXIT_CODES = {
     EXIT_BAD_INPUT: "bad input: a malformed or unsafe spec or published file, an unknown model, section or "
                     "parameter, a value that is not finite or outside its admissible range, a mass matrix "
                     "that is not positive definite, a usage error",
-    EXIT_NO_ORBIT: "`climb fixed-point`: no periodic orbit was found (the message gives the reason, often an outcome)",
+    EXIT_NO_ORBIT: "`climb fixed-point`: no periodic orbit was found (the message gives the reason, often an outcome); "
+                   "`climb optimize`: no gait in the box satisfies the constraints",
     EXIT_OUTCOME: "`climb simulate`: the run ended with a named outcome before completing its leaps",
     EXIT_NOT_VERIFIED: "`climb fixed-point`: an orbit was found but its independent verification did not "
-                       "reach --rtol/--atol",
+                       "reach --rtol/--atol; `climb optimize`: shooting, simulation or that check did not confirm "
+                       "the NLP's optimum",
     EXIT_INTERNAL: "internal error (a bug): one line; rerun with --debug for the traceback",
     EXIT_INTERRUPTED: "interrupted (Ctrl-C)",
 }

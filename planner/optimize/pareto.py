@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from .quantities import QUANTITIES
-from .solve import NoFeasibleGait, Optimizer, Problem, optimize, result_of
+from .solve import NoFeasibleGait, Optimizer, Problem, optimize, verified_result
 from .transcription import Guess
 from .verify import NotVerified
 
@@ -53,7 +53,7 @@ def pareto_front(model, first, second, points=8, sense=None, vary=(), constraint
             skipped.append({"epsilon": float(e), "status": rec["res"]["status"]})
             continue
         try:
-            r = result_of(pb_eps, rec)
+            r = verified_result(pb_eps, rec)
         except NotVerified as exc:
             skipped.append({"epsilon": float(e), "status": f"not verified: {exc}"})
             continue

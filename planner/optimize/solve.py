@@ -28,6 +28,7 @@ from .transcription import SIGN_MARGIN, STABILITY_MARGIN, Design, GaitNLP, Guess
 from .verify import NotVerified, verify_optimum
 
 MAX_STEP_RATIO = 1.5       # re-mesh when the optimum's steps are this much coarser than the target
+TIGHTENINGS = 3            # re-solves with a tighter bound on a sampled quantity the verification found exceeded
 
 
 class NoFeasibleGait(NoOrbit):
@@ -203,7 +204,7 @@ class Optimizer:
                            intervals=nlp.default_intervals(g2, pb.design.params(theta)),
                            ipopt={"expand": True} if self.expand else None)
             nlp, res = nlp2, nlp2.solve(bounds, nlp2.start_vector(g2))
-        rec = {"nlp": nlp, "res": res, "seconds": time.perf_counter() - t0,
+        rec = {"nlp": nlp, "res": res, "seconds": time.perf_counter() - t0, "bounds": list(bounds),
                "objective": nlp.objective_value(res) if res["success"] else None}
         self.solves.append(rec)
         return rec
@@ -293,12 +294,34 @@ def best_verified(pb, recs, rtol=1e-8, atol=1e-10):
     reasons = []
     for rec in ok:
         try:
-            return result_of(pb, rec, rtol, atol)
+            return verified_result(pb, rec, rtol, atol)
         except NotVerified as exc:
             reasons.append(str(exc))
     if ok and reasons:
         raise NotVerified(f"the NLP's optimum could not be verified: {reasons[0]}")
     return None
+
+
+def verified_result(pb, rec, rtol=1e-8, atol=1e-10, tightenings=TIGHTENINGS):
+    """result_of, with the NLP's bound on a sampled (peak or floor) quantity tightened and the
+    NLP re-solved warm when the dense event-located trajectory exceeds what the NLP's own samples
+    held (a peak between two of its Runge-Kutta steps)."""
+    for attempt in range(tightenings + 1):
+        try:
+            return result_of(pb, rec, rtol, atol)
+        except NotVerified as exc:
+            hit = exc.bound_violated
+            if hit is None or attempt == tightenings or QUANTITIES[pb.constraints[hit[0]][0]].kind not in ("peak", "floor"):
+                raise
+            k, v = hit
+            bounds = list(rec["bounds"])
+            user = pb.constraints[k][2]
+            bounds[k] = bounds[k] - (v - user) * (1.0 + 1e-2)
+            nlp, res = rec["nlp"], rec["res"]
+            r2 = nlp.solve(bounds, res["z"], res["lam_g"], res["lam_x"])
+            if not r2["success"]:
+                raise
+            rec = dict(rec, res=r2, bounds=bounds, objective=nlp.objective_value(r2))
 
 
 def result_of(pb, rec, rtol=1e-8, atol=1e-10):
@@ -321,7 +344,8 @@ def result_of(pb, rec, rtol=1e-8, atol=1e-10):
         "optimum": _design_dict(pb, theta),
         "box": {n: [float(a), float(b)] for n, a, b in zip(pb.names, pb.lo, pb.hi)},
         "motor": pb.motor.describe(),
-        "constraints": [{"quantity": n, "op": op, "bound": v} for n, op, v in pb.constraints],
+        "constraints": [{"quantity": n, "op": op, "bound": v, "nlp_bound": b}
+                        for (n, op, v), b in zip(pb.constraints, rec["bounds"])],
         "active_constraints": [a for a in active_constraints(pb, rec, q) if a["active"]],
         "gait": gait,
         "verification": report,

@@ -26,6 +26,10 @@ SMOOTH_TOLERANCE = 1e-6
 class NotVerified(AccuracyError):
     """An NLP optimum that the independent checks do not confirm; the message says which."""
 
+    def __init__(self, msg, bound_violated=None):
+        super().__init__(msg)
+        self.bound_violated = bound_violated     # (constraint index, verified value) for a bound
+
 
 def verify_optimum(model, section, period, p, s, sequence, constraints, nlp_values=None,
                    leaps=SIMULATED_LEAPS, rtol=1e-8, atol=1e-10):
@@ -61,7 +65,7 @@ def verify_optimum(model, section, period, p, s, sequence, constraints, nlp_valu
     if orbit.stable and drift is not None and drift > 1e-6 * max(1.0, float(np.max(np.abs(s)))):
         raise NotVerified(f"the stable optimum's {leaps}-leap simulation drifts {drift:.2g} from the orbit")
     checks = []
-    for name, op, bound in constraints:
+    for k, (name, op, bound) in enumerate(constraints):
         v = q.get(name)
         kind = QUANTITIES[name].kind
         tol = SAMPLED_TOLERANCE if kind in ("peak", "floor") else SMOOTH_TOLERANCE
@@ -69,7 +73,8 @@ def verify_optimum(model, section, period, p, s, sequence, constraints, nlp_valu
         ok = v is not None and (v <= bound + slack if op == "<=" else v >= bound - slack)
         checks.append({"quantity": name, "op": op, "bound": bound, "value": v, "satisfied": bool(ok)})
         if not ok:
-            raise NotVerified(f"the verified gait has {name} = {v} against the bound {op} {bound:g}")
+            raise NotVerified(f"the verified gait has {name} = {v} against the bound {op} {bound:g}",
+                              bound_violated=None if v is None else (k, v))
     report = {
         "shooting": {"relative_gap_to_nlp_point": gap, "same_event_sequence": True},
         "simulation": {"leaps": len(pts), "outcome": outcome, "max_distance_to_orbit": drift},
