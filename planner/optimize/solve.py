@@ -24,7 +24,7 @@ from ..sim.shooting import orbit_to_dict
 from . import motor as motor_profiles
 from .quantities import QUANTITIES, orbit_quantities
 from .starts import find_starts
-from .transcription import SIGN_MARGIN, STABILITY_MARGIN, Design, GaitNLP, Guess
+from .transcription import SIGN_MARGIN, STABILITY_MARGIN, TRANSVERSALITY, Design, GaitNLP, Guess
 from .verify import NotVerified, verify_optimum
 
 MAX_STEP_RATIO = 1.5       # re-mesh when the optimum's steps are this much coarser than the target
@@ -239,11 +239,12 @@ def active_constraints(problem, rec, verified):
                             "objective_per_unit": float(sense * fscale * res["lam_x"][i] / sc[i])})
     # the event sequence's own limits: a guard that reaches zero inside a phase or at its entry
     for tag in nlp.tags:
-        if tag.kind not in ("sign", "entry_sign"):
+        if tag.kind not in ("sign", "entry_sign", "step_sign", "departure", "transversality"):
             continue
         g = res["g"][tag.rows]
         lam = res["lam_g"][tag.rows]
-        if np.min(np.abs(g)) <= 2 * SIGN_MARGIN or np.max(np.abs(lam)) > 1e-6:
+        floor = {"step_sign": 1e-9, "departure": 2 * TRANSVERSALITY, "transversality": 2 * TRANSVERSALITY}
+        if np.min(np.abs(g)) <= floor.get(tag.kind, 2 * SIGN_MARGIN) or np.max(np.abs(lam)) > 1e-6:
             out.append({"kind": "event_sequence", "quantity": tag.name, "detail": tag.detail, "active": True,
                         "multiplier": float(np.sum(lam))})
     return out

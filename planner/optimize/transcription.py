@@ -42,6 +42,8 @@ STABILITY_MARGIN = 1e-8
 # a guard keeps its sign with this margin (relative to its scale along the orbit): an optimum on the
 # edge of its event sequence (a zero-length stance, a grazing) stays a gait the simulator confirms
 SIGN_MARGIN = 1e-6
+# each event's guard rate at its crossing, relative to the guard's scale over the phase's duration
+TRANSVERSALITY = 1e-2
 
 
 class Design:
@@ -120,6 +122,17 @@ def _of_theta(F, design):
     x = ca.SX.sym("x", F.size1_in(0))
     th = ca.SX.sym("theta", len(design.names))
     return ca.Function(F.name() + "_theta", [x, th], F.call([x, design.fn(th)]))
+
+
+def _guard_rates(model, phase, guard):
+    """(x, p) -> [dg/dt, d2g/dt2] along the phase's flow."""
+    flow = phase_flow(model, phase)
+    x = ca.SX.sym("x", flow.nx)
+    p = ca.SX.sym("p", len(model.param_names))
+    f = flow.rhs(x, p)
+    g1 = ca.mtimes(ca.jacobian(model.f(f"guard_{guard}")(x, p), x), f)
+    g2 = ca.mtimes(ca.jacobian(g1, x), f)
+    return ca.Function(f"{phase}_{guard}_rates", [x, p], [ca.vertcat(g1, g2)])
 
 
 def _height(model, phase, x, p):
@@ -223,6 +236,7 @@ class GaitNLP:
         work = 0
         self.samples = {"torque": [], "power": [], "friction": [], "clearance": [], "voltage": []}
         self._X = []
+        self.transversality = []
         for j, ((phase, guard, _leap), N) in enumerate(zip(self.sequence, self.intervals)):
             flow = phase_flow(m, phase)
             nx, nxa = flow.nx, flow.nxa
@@ -254,6 +268,22 @@ class GaitNLP:
                     kind = "entry_sign" if i == 0 else "sign"
                     self._con(sign * G(X[:nx, i], p) / gscale[gname], SIGN_MARGIN, np.inf,
                               Tag(kind, gname, f"guard {gname} keeps its sign at node {i} of phase {j} ({phase})"))
+                # a guard that starts on its own surface (the DSAC's tip on the take-off wall at
+                # release: position and velocity at the wall) must leave it the way its sign says:
+                # its first time derivative that does not vanish at the start points away
+                if abs(vals[0]) <= 1e-9 * gscale[gname]:
+                    self._departure(j, phase, gname, X[:nx, 0], p, T[j], gscale[gname], traj["departure"][j][gname])
+                # and at the Runge-Kutta steps between the nodes (a tip that dips into the wall
+                # and out again between two nodes), without the margin
+                steps = traj["guard_steps"][j][gname]
+                cols = [c for c in range(N * self.steps)
+                        if (c + 1) % self.steps and abs(steps[c]) > 1e-9 * gscale[gname]
+                        and not (gname == guard and c == N * self.steps - 1)]
+                if cols:
+                    signs = ca.DM(np.sign(steps[cols]))
+                    vals_s = G.map(len(cols))(Xsteps[:nx, cols], ca.repmat(p, 1, len(cols)))
+                    self._con(signs.T * vals_s / gscale[gname], 0, np.inf,
+                              Tag("step_sign", gname, f"guard {gname} keeps its sign between the nodes of phase {j} ({phase})"))
             # samples of the peak and floor quantities: every Runge-Kutta step of the phase
             S = ca.horzcat(X[:nx, 0], Xsteps[:nx, :])
             K = S.shape[1]
@@ -280,6 +310,13 @@ class GaitNLP:
                 Phi = ca.mtimes(J[:, i * nx:(i + 1) * nx], Phi)
             f = flow.rhs(xm, p)
             dg = m.f(f"guard_{guard}_jac")(xm, p)
+            # the event is crossed transversally: its guard's rate at the crossing, over the
+            # guard's scale per phase duration, stays above a margin (a grazing crossing is the
+            # edge of the gait family, where the saltation and the monodromy blow up)
+            rate = self.model.desc["guards"][guard]["direction"] * ca.mtimes(dg, f) * T[j] / gscale[guard]
+            self.transversality.append(rate)
+            self._con(rate, TRANSVERSALITY, np.inf,
+                      Tag("transversality", guard, f"guard {guard} is crossed transversally at the end of phase {j} ({phase})"))
             Psalt = ca.MX.eye(nx) - ca.mtimes(f, dg) / ca.mtimes(dg, f)
             mono = ca.mtimes(m.f(f"reset_{guard}_jac")(xm, p), ca.mtimes(Psalt, ca.mtimes(Phi, mono)))
             x = m.f(f"reset_{guard}")(xm, p)
@@ -300,6 +337,19 @@ class GaitNLP:
         self.lbg, self.ubg = np.concatenate(self._lbg), np.concatenate(self._ubg)
         self.evaluate = ca.Function("evaluate", [self.w], [theta, s, T, self.monodromy] +
                                     [self.expr[k] for k in self.expr])
+        self.crossing_rates = ca.Function("crossing_rates", [self.w], [ca.vertcat(*self.transversality)])
+
+    def _departure(self, j, phase, gname, x0, p, T, gscale, guess_rates):
+        """The first non-vanishing time derivative (of order 1 or 2) of a guard that starts at zero
+        has the sign of the guard's values on the starting orbit (the direction it leaves in)."""
+        order, sign = guess_rates
+        if sign == 0.0:
+            return
+        F = _guard_rates(self.model, phase, gname)
+        rate = F(x0, p)[order - 1] * T ** order / gscale
+        self._con(sign * rate, TRANSVERSALITY, np.inf,
+                  Tag("departure", gname, f"guard {gname} leaves zero at the start of phase {j} ({phase}) "
+                                          f"(its derivative of order {order})"))
 
     def _samples_of(self, name):
         if name == "peak_torque":
@@ -404,8 +454,7 @@ class GaitNLP:
         nodes, their scales and the whole turns of the periodic section coordinates."""
         m, sec = self.model, self.section
         x = np.asarray(sec.to_state(guess.s, p)).ravel()
-        nodes, gnodes, gscales = [], [], []
-        all_x = []
+        nodes, gnodes, gscales, gsteps_all, deps = [], [], [], [], []
         for (phase, guard, _l), N, Tj in zip(self.sequence, self.intervals, guess.durations):
             flow = phase_flow(m, phase)
             F = _interval_function(m, phase, self.steps, self.design)
@@ -419,21 +468,31 @@ class GaitNLP:
                 xa = np.asarray(xe).ravel()
             nodes.append(X)
             S = np.hstack([X[:flow.nx, :1]] + [st[:flow.nx] for st in steps])
-            all_x.append(S)
-            gv, gs = {}, {}
+            gv, gs, gsteps, dep = {}, {}, {}, {}
             for gname in set(_armed(m, phase, sec.guard)) | {guard}:
                 G = m.f(f"guard_{gname}")
                 gv[gname] = [float(G(X[:flow.nx, i], p)) for i in range(N)]
                 vals = np.asarray(G.map(S.shape[1])(S, np.repeat(p[:, None], S.shape[1], axis=1))).ravel()
                 gs[gname] = max(float(np.max(np.abs(vals))), 1e-12)
+                gsteps[gname] = vals[1:]
+                # the order and the sign in which a guard starting at zero leaves it
+                rates = np.asarray(_guard_rates(m, phase, gname)(X[:flow.nx, 0], p)).ravel()
+                T_ = Tj
+                r1, r2 = rates[0] * T_ / gs[gname], rates[1] * T_ ** 2 / gs[gname]
+                first = next((v for v in vals[1:] if abs(v) > 1e-12 * gs[gname]), 0.0)
+                order = 1 if abs(r1) > 1e-6 else 2
+                dep[gname] = (order, float(np.sign(first)))
             gnodes.append(gv)
+            deps.append(dep)
+            gsteps_all.append(gsteps)
             gscales.append(gs)
             x = np.asarray(m.f(f"reset_{guard}")(xa[:flow.nx], p)).ravel()
         s_end = np.asarray(sec.from_state(x, p)).ravel()
         turns = np.zeros(len(guess.s))
         for i, P in sec.periodic + ([(sec.angle_index, sec.period)] if sec.angle_index is not None else []):
             turns[i] = P * np.round((s_end[i] - guess.s[i]) / P)
-        return {"nodes": nodes, "guard_nodes": gnodes, "guard_scale": gscales, "turns": turns}
+        return {"nodes": nodes, "guard_nodes": gnodes, "guard_steps": gsteps_all, "guard_scale": gscales,
+                "departure": deps, "turns": turns}
 
     def start_vector(self, guess):
         """The (scaled) variables of another starting orbit with this NLP's event sequence."""
