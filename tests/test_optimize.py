@@ -198,3 +198,50 @@ def test_cli_infeasible_box_exits_3_with_a_reason():
     assert rc == 3, stderr
     assert "no gait of dsac in the box (omega in [14, 16]) satisfies climb_rate >= 1" in stderr
     assert json.loads(stdout)["error"].startswith("no gait of dsac")
+
+
+# -- the Fourier motor model and the sampled quantities ---------------------------------------------
+def test_dsac_fourier_is_dsac_without_harmonics_and_its_motor_is_the_series():
+    """dsac_fourier with a3 = b3 = a5 = b5 = 0 has dsac's orbit (two derivations, one answer); with
+    harmonics, motor_voltage equals max |tau/tau_stall + phi_dot/omega_noload| with phi_dot from
+    the kinematics (body minus leg angular velocity), not from the Fourier formula."""
+    from climb.planner.optimize.quantities import orbit_quantities
+    from climb.planner.sim.model import load_model
+    from climb.planner.sim.shooting import find_fixed_point
+    set_ = {"I1": 1e-3, "A": 0.9, "omega": 24.0}
+    a, b = (find_fixed_point(m, "release", m.with_params(set_)) for m in (load_model("dsac"), load_model("dsac_fourier")))
+    assert np.max(np.abs(a.points[0] - b.points[0])) < 1e-12
+    assert np.max(np.abs(np.sort_complex(a.multipliers) - np.sort_complex(b.multipliers))) < 1e-10
+    m = load_model("dsac_fourier")
+    p = m.with_params(dict(set_, A=0.85, a3=-0.03, b3=0.02, a5=0.01))
+    o = find_fixed_point(m, "release", p)
+    q = orbit_quantities(m, o)
+    worst = 0.0
+    ts, w0 = p[m.param_index("tau_stall")], p[m.param_index("omega_noload")]
+    for seg in o.trajectory.segments:
+        for x in seg.x:
+            kin = np.asarray(m.f(f"{seg.phase}_kinematics")(x, p)).ravel()
+            tq = float(m.f(f"{seg.phase}_motor")(x, p)[0])
+            worst = max(worst, abs(tq / ts + (kin[11] - kin[5]) / w0))
+    assert q["motor_voltage"] == pytest.approx(worst, rel=1e-12)
+    # the take-off clearance: the bodies' centres of mass against the wall x = -d_wall
+    d = p[m.param_index("d_wall")]
+    flight = [x for seg in o.trajectory.segments if seg.phase == "flight" for x in seg.x]
+    kin = np.array([np.asarray(m.f("flight_kinematics")(x, p)).ravel() for x in flight])
+    assert q["takeoff_clearance"] == pytest.approx(min(kin[:, 0].min(), kin[:, 6].min()) + d, rel=1e-12)
+
+
+def test_fourier_profile_beats_the_sinusoid_from_its_optimum():
+    """The Fourier family contains the sinusoid: started at the sinusoid's optimum (harmonics 0),
+    the fourier:2 NLP cannot end below it; under the same DC motor both hold motor_voltage <= 1."""
+    from climb.planner.optimize.solve import optimize
+    kw = dict(vary=["A=0.6:1.1", "omega=18:28"], constraints=["max_abs_multiplier<=0.9"], settings={"I1": 1e-3},
+              starts=0)
+    sin = optimize("dsac_fourier", "climb_rate", 1, motor="sinusoid", **kw)
+    four = optimize("dsac_fourier", "climb_rate", 1, motor="fourier:2",
+                    **dict(kw, settings=dict(kw["settings"], **sin["optimum"])))
+    for r in (sin, four):
+        assert r["gait"]["motor_voltage"] <= 1 + 1e-3
+        assert any(a["quantity"] == "motor_voltage" for a in r["active_constraints"])
+    assert four["objective"]["value"] > sin["objective"]["value"] * (1 + 1e-3)
+    assert set(four["optimum"]) == {"A", "omega", "a3", "b3"}

@@ -124,7 +124,7 @@ def _of_theta(F, design):
     return ca.Function(F.name() + "_theta", [x, th], F.call([x, design.fn(th)]))
 
 
-def _guard_rates(model, phase, guard):
+def guard_rates(model, phase, guard):
     """(x, p) -> [dg/dt, d2g/dt2] along the phase's flow."""
     flow = phase_flow(model, phase)
     x = ca.SX.sym("x", flow.nx)
@@ -272,7 +272,10 @@ class GaitNLP:
                 # release: position and velocity at the wall) must leave it the way its sign says:
                 # its first time derivative that does not vanish at the start points away
                 if abs(vals[0]) <= 1e-9 * gscale[gname]:
-                    self._departure(j, phase, gname, X[:nx, 0], p, T[j], gscale[gname], traj["departure"][j][gname])
+                    # over the guard's value at the phase's end (the DSAC tip's path, 2 d_wall):
+                    # a quantity of the gait alone, that any other method can evaluate
+                    norm = ca.fabs(G(xm, p)) if gname != guard else gscale[gname]
+                    self._departure(j, phase, gname, X[:nx, 0], p, T[j], norm, traj["departure"][j][gname])
                 # and at the Runge-Kutta steps between the nodes (a tip that dips into the wall
                 # and out again between two nodes), without the margin
                 steps = traj["guard_steps"][j][gname]
@@ -341,11 +344,12 @@ class GaitNLP:
 
     def _departure(self, j, phase, gname, x0, p, T, gscale, guess_rates):
         """The first non-vanishing time derivative (of order 1 or 2) of a guard that starts at zero
-        has the sign of the guard's values on the starting orbit (the direction it leaves in)."""
+        has the sign of the guard's values on the starting orbit (the direction it leaves in), at
+        least TRANSVERSALITY in units of gscale per phase duration (squared)."""
         order, sign = guess_rates
         if sign == 0.0:
             return
-        F = _guard_rates(self.model, phase, gname)
+        F = guard_rates(self.model, phase, gname)
         rate = F(x0, p)[order - 1] * T ** order / gscale
         self._con(sign * rate, TRANSVERSALITY, np.inf,
                   Tag("departure", gname, f"guard {gname} leaves zero at the start of phase {j} ({phase}) "
@@ -476,7 +480,7 @@ class GaitNLP:
                 gs[gname] = max(float(np.max(np.abs(vals))), 1e-12)
                 gsteps[gname] = vals[1:]
                 # the order and the sign in which a guard starting at zero leaves it
-                rates = np.asarray(_guard_rates(m, phase, gname)(X[:flow.nx, 0], p)).ravel()
+                rates = np.asarray(guard_rates(m, phase, gname)(X[:flow.nx, 0], p)).ravel()
                 T_ = Tj
                 r1, r2 = rates[0] * T_ / gs[gname], rates[1] * T_ ** 2 / gs[gname]
                 first = next((v for v in vals[1:] if abs(v) > 1e-12 * gs[gname]), 0.0)
