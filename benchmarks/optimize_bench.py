@@ -105,6 +105,8 @@ class BestGait:
 
     def __call__(self, theta):
         self.evaluations += 1
+        if np.any(theta < self.pb.lo) or np.any(theta > self.pb.hi):
+            return 10.0 * self.scale        # outside the box (a polish step): refused
         best = None
         for o in self.gaits(theta):
             val, viol = self.score(o)
@@ -115,9 +117,14 @@ class BestGait:
             return 10.0 * self.scale        # no gait here: worse than any gait
         if best[2] == 0.0:
             self.incumbents = (self.incumbents + [np.asarray(best[1].points[0], float)])[-6:]
+        if self.best is None or best[0] < self.best[0]:
+            o = best[1]
+            self.best = (best[0], [float(v) for v in theta], [float(v) for v in o.points[0]],
+                         float(o.max_abs_multiplier), float(o.climb_per_leap))
         return best[0]
 
     scale = 1.0
+    best = None            # (penalised value, design, section point, max |multiplier|, climb per leap)
 
 
 def nlp_cold(spec):
@@ -138,7 +145,7 @@ def run_problem(name, spec, quick=False):
     de = sopt.differential_evolution(ev, bounds, seed=1, popsize=10 if quick else 15, tol=1e-8, atol=1e-10 * abs(f_nlp),
                                      maxiter=60 if quick else 150, init="sobol", polish=False, mutation=(0.5, 1.0),
                                      recombination=0.9)
-    nm = sopt.minimize(ev, de.x, method="Nelder-Mead",
+    nm = sopt.minimize(ev, de.x, method="Nelder-Mead", bounds=bounds,
                        options={"xatol": 1e-9, "fatol": 1e-12 * abs(f_nlp), "maxfev": 400,
                                 "initial_simplex": de.x + np.vstack([np.zeros(len(de.x)),
                                                                      np.diag(1e-3 * (pb.hi - pb.lo))])})
@@ -148,7 +155,7 @@ def run_problem(name, spec, quick=False):
     out = {"nlp": {"value": f_nlp, "optimum": res["optimum"], "seconds": t_nlp,
                    "active": [a.get("detail", a["quantity"]) for a in res["active_constraints"]]},
            "de": {"value": f_de, "optimum": dict(zip(pb.names, map(float, x_de))), "seconds": t_de,
-                  "evaluations": ev.evaluations},
+                  "evaluations": ev.evaluations, "best_gait": ev.best},
            "relative_difference": abs(f_de - f_nlp) / abs(f_nlp), "speed_ratio": t_de / t_nlp}
     if spec.get("grid") and not quick:
         out["grid"] = grid_check(pb, spec["grid"], f_nlp)
@@ -208,7 +215,7 @@ def main(argv=None):
             print(f"{n}: NLP {out['nlp']['value']:.8g} in {out['nlp']['seconds']:.1f} s at {out['nlp']['optimum']}; "
                   f"DE {out['de']['value']:.8g} in {out['de']['seconds']:.1f} s ({out['de']['evaluations']} gaits "
                   f"scored) at {out['de']['optimum']}; relative difference {out['relative_difference']:.2g}, "
-                  f"DE / NLP time {out['speed_ratio']:.1f}", flush=True)
+                  f"DE / NLP time {out['speed_ratio']:.1f}; DE's best gait {out['de']['best_gait']}", flush=True)
             if "grid" in out:
                 g = out["grid"]
                 print(f"   grid {g['shape']}: best {g['best']:.8g} at {g['at']} ({g['seconds']:.0f} s); NLP - grid "

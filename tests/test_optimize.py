@@ -245,3 +245,44 @@ def test_fourier_profile_beats_the_sinusoid_from_its_optimum():
         assert any(a["quantity"] == "motor_voltage" for a in r["active_constraints"])
     assert four["objective"]["value"] > sin["objective"]["value"] * (1 + 1e-3)
     assert set(four["optimum"]) == {"A", "omega", "a3", "b3"}
+
+
+def test_parkourbot_box_bounds_bind_with_their_gains():
+    """ParkourBot, d = 0.5167 m: the steepest leg angle and the most retracted leg of the box climb
+    furthest (both box bounds bind); each reported gain against re-solves with the bound moved."""
+    from climb.planner.optimize.solve import Optimizer, Problem, optimize
+    pb = Problem("parkourbot", "climb_per_leap", 1, ["psi0=0.2:0.65", "zeta0_hat=0.8:0.95"],
+                 ["max_abs_multiplier<=0.9"], settings={"d": 0.5167})
+    opt = Optimizer(pb)
+    res = optimize(None, None, problem=pb, optimizer=opt, starts=2)
+    box = {a["quantity"]: a for a in res["active_constraints"] if a["kind"] == "box"}
+    assert set(box) == {"psi0", "zeta0_hat"} and box["psi0"]["op"] == "<=" and box["zeta0_hat"]["op"] == ">="
+    rec = max((r for r in opt.solves if r["res"]["success"]), key=lambda r: r["objective"])
+    nlp = rec["nlp"]
+    for i, name in enumerate(pb.names):
+        h = 1e-3 * (pb.hi[i] - pb.lo[i])
+        vals = []
+        for sgn in (-1, 1):
+            lb, ub = nlp.lbw.copy(), nlp.ubw.copy()
+            (ub if box[name]["op"] == "<=" else lb)[i] += sgn * h / nlp.wscale[i]
+            keep = nlp.lbw, nlp.ubw
+            nlp.lbw, nlp.ubw = lb, ub
+            r = nlp.solve(rec["bounds"], rec["res"]["z"], rec["res"]["lam_g"], rec["res"]["lam_x"])
+            nlp.lbw, nlp.ubw = keep
+            vals.append(nlp.objective_value(r))
+        assert box[name]["objective_per_unit"] == pytest.approx((vals[1] - vals[0]) / (2 * h), rel=2e-2)
+
+
+def test_pareto_front_trades_one_quantity_for_the_other():
+    """ParkourBot at d = 0.35 m: climb per leap against max |multiplier|; every point verified, the
+    front monotone (more climb costs stability), the epsilon bound binding at the inner points."""
+    from climb.planner.optimize.pareto import pareto_front
+    d = pareto_front("parkourbot", "climb_per_leap", "max_abs_multiplier", points=4,
+                     vary=["psi0=0.2:0.65", "zeta0_hat=0.8:0.95"], settings={"d": 0.35}, starts=2)
+    pts = sorted(d["points"], key=lambda q: q["max_abs_multiplier"])
+    assert len(pts) == 4 and all(q["verified"] for q in pts)
+    climb = [q["climb_per_leap"] for q in pts]
+    assert all(b > a for a, b in zip(climb, climb[1:]))
+    for q in d["points"]:
+        if q["epsilon"] is not None:
+            assert q["max_abs_multiplier"] == pytest.approx(q["epsilon"], rel=1e-4)

@@ -24,7 +24,7 @@ def plot_pareto(d, path, title=None, fronts=None):
         y = np.array([q[a] for q in pts])
         ax.plot(x, y, "-o", ms=4, color=f"C{k}", label=label)
         if len(fronts) == 1:
-            for q in pts:
+            for q in pts[::2 if len(pts) > 8 else 1]:
                 ax.annotate(", ".join(f"{n}={v:.3g}" for n, v in q["optimum"].items()), (q[b], q[a]),
                             textcoords="offset points", xytext=(4, -9), fontsize=6, color="0.35")
     ax.set_xlabel(_label(d["objectives"][1]))
@@ -80,6 +80,52 @@ def plot_landscape(grid, path, optimum=None, title=None, bound=None):
     ax.set_xlabel(grid["x"])
     ax.set_ylabel(grid["y"])
     ax.set_title(title or f"{grid['quantity']} of the best gait on the grid" + (f" ({bound})" if bound else ""))
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def motor_angle(optimum, tau):
+    """phi(tau) of an optimum's motor (planner.optimize.motor's odd Fourier series)."""
+    phi = optimum.get("A", 0.0) * np.sin(tau)
+    k = 3
+    while f"a{k}" in optimum or f"b{k}" in optimum:
+        phi = phi + optimum.get(f"a{k}", 0.0) * np.sin(k * tau) + optimum.get(f"b{k}", 0.0) * np.cos(k * tau)
+        k += 2
+    return phi
+
+
+def plot_motor_profiles(results, path, title=None):
+    """results: [(label, optimum JSON)]: the motor angle over one motor period, and the climb rate
+    each profile reaches."""
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(8.4, 3.4), gridspec_kw={"width_ratios": [2, 1]})
+    tau = np.linspace(0, 2 * np.pi, 400)
+    for k, (label, d) in enumerate(results):
+        ax1.plot(tau, motor_angle(d["optimum"], tau), color=f"C{k}", label=f"{label} (omega = {d['optimum']['omega']:.3g})")
+        ax2.bar(k, d["objective"]["value"], color=f"C{k}")
+    ax1.set_xlabel("motor phase tau [rad]")
+    ax1.set_ylabel("motor angle phi [rad]")
+    ax1.legend(fontsize=7)
+    ax2.set_xticks(range(len(results)), [lbl for lbl, _d in results], rotation=20, fontsize=7)
+    ax2.set_ylabel("climb rate [m/s]")
+    fig.suptitle(title or "best motor profiles")
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def plot_by_parameter(rows, path, x, quantity, title=None):
+    """rows: [(value of x, optimum JSON)]: the optimum's objective and design against x."""
+    fig, ax = plt.subplots(figsize=(6.0, 3.8))
+    xs = [r[0] for r in rows]
+    ys = [r[1]["objective"]["value"] for r in rows]
+    ax.plot(xs, ys, "-o")
+    for xv, d in rows:
+        ax.annotate(", ".join(f"{n}={v:.3g}" for n, v in d["optimum"].items()), (xv, d["objective"]["value"]),
+                    textcoords="offset points", xytext=(4, 4), fontsize=7, color="0.3")
+    ax.set_xlabel(x)
+    ax.set_ylabel(quantity.replace("_", " "))
+    ax.set_title(title or f"best {quantity} per {x}")
     fig.savefig(path)
     plt.close(fig)
     return path

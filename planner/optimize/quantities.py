@@ -18,6 +18,19 @@ import numpy as np
 from .motor import voltage_function
 
 
+# the DSAC's stance ends at lambda_n = 0 with lambda_t != 0 (and the ParkourBot's drag keeps a
+# tangential force as its leg force vanishes), so |lambda_t / lambda_n| has no bound as the stance
+# ends: the friction a stance needs is taken where the contact is loaded
+LOADED_FRACTION = 0.1
+
+
+def loaded(normal):
+    """Mask of the samples (rows: contacts, columns: samples of one phase) where the pushing normal
+    force -lambda_n is at least LOADED_FRACTION of its peak over the phase."""
+    n = np.atleast_2d(normal)
+    return n >= LOADED_FRACTION * np.max(n, axis=1, keepdims=True)
+
+
 @dataclass(frozen=True)
 class Quantity:
     name: str
@@ -44,8 +57,8 @@ QUANTITIES = {q.name: q for q in [
              "largest fraction of its supply voltage a DC motor (parameters tau_stall, omega_noload) needs to "
              "hold the prescribed motion: max |tau / tau_stall + phi_dot / omega_noload| (planner.optimize.motor)"),
     Quantity("friction_needed", "1", "peak", -1,
-             "largest |lambda_t / lambda_n| over the stance (every contact; the event instant that ends "
-             "the stance excluded): the friction coefficient a no-slip stance needs"),
+             "largest |lambda_t / lambda_n| over the loaded part of the stance (every contact, where the normal "
+             "force is at least LOADED_FRACTION of its peak): the friction coefficient a no-slip stance needs"),
     Quantity("takeoff_clearance", "m", "floor", +1,
              "smallest margin of the flight's outcome guards (the fall-back to the take-off wall) with each "
              "body's centre of mass in place of the guard's point: how close a body comes to the take-off wall"),
@@ -140,12 +153,10 @@ def orbit_quantities(model, orbit) -> dict:
             voltage.append(float(np.max(np.abs(np.asarray(vf.map(len(X))(X.T, np.repeat(p[:, None], len(X), axis=1)))))))
         ff = friction_function(model, phase)
         if ff is not None and len(X) > 1:
-            # the stance's last sample is its end event (a release at lambda_n = 0)
-            lam = np.asarray(ff.map(len(X) - 1)(X[:-1].T, np.repeat(p[:, None], len(X) - 1, axis=1)))
+            lam = np.asarray(ff.map(len(X))(X.T, np.repeat(p[:, None], len(X), axis=1)))
             ln, lt = -lam[0::2], np.abs(lam[1::2])
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = np.where(ln > 0, lt / ln, np.inf)
-            friction.append(float(np.max(ratio)))
+            mask = loaded(ln) & (ln > 0)
+            friction.append(float(np.max(lt[mask] / ln[mask])))
         cf = clearance_function(model, phase)
         if cf is not None:
             c = np.asarray(cf.map(len(X))(X.T, np.repeat(p[:, None], len(X), axis=1)))

@@ -29,7 +29,7 @@ import numpy as np
 from ..sim.integrate import _rk_steps, phase_flow
 from ..sim.model import ModelError
 from .motor import voltage_function
-from .quantities import QUANTITIES, clearance_function, friction_function, torque_function
+from .quantities import QUANTITIES, clearance_function, friction_function, loaded, torque_function
 from .stability import spectral_radius_conditions
 
 STEPS_PER_INTERVAL = 4
@@ -300,8 +300,10 @@ class GaitNLP:
                 self.samples["voltage"].append(ca.vec(_of_theta(vf, self.design).map(K)(S, ca.repmat(theta, 1, K))))
             ff = friction_function(m, phase)
             if ff is not None:
-                lam = _of_theta(ff, self.design).map(K - 1)(S[:, :-1], ca.repmat(theta, 1, K - 1))  # end event excluded
-                self.samples["friction"].append((ca.vec(lam[0::2, :]), ca.vec(lam[1::2, :])))
+                # at the samples where the contact is loaded on the starting orbit (quantities.loaded)
+                lam = _of_theta(ff, self.design).map(K)(S, ca.repmat(theta, 1, K))
+                rows = np.flatnonzero(traj["loaded"][j].ravel(order="F"))
+                self.samples["friction"].append((ca.vec(lam[0::2, :])[rows], ca.vec(lam[1::2, :])[rows]))
             cf = clearance_function(m, phase)
             if cf is not None:
                 self.samples["clearance"].append(ca.vec(_of_theta(cf, self.design).map(K)(S, ca.repmat(theta, 1, K))))
@@ -458,7 +460,7 @@ class GaitNLP:
         nodes, their scales and the whole turns of the periodic section coordinates."""
         m, sec = self.model, self.section
         x = np.asarray(sec.to_state(guess.s, p)).ravel()
-        nodes, gnodes, gscales, gsteps_all, deps = [], [], [], [], []
+        nodes, gnodes, gscales, gsteps_all, deps, load = [], [], [], [], [], []
         for (phase, guard, _l), N, Tj in zip(self.sequence, self.intervals, guess.durations):
             flow = phase_flow(m, phase)
             F = _interval_function(m, phase, self.steps, self.design)
@@ -488,6 +490,12 @@ class GaitNLP:
                 dep[gname] = (order, float(np.sign(first)))
             gnodes.append(gv)
             deps.append(dep)
+            ff = friction_function(m, phase)
+            if ff is not None:
+                lam = np.asarray(ff.map(S.shape[1])(S, np.repeat(p[:, None], S.shape[1], axis=1)))
+                load.append(loaded(-lam[0::2]))
+            else:
+                load.append(None)
             gsteps_all.append(gsteps)
             gscales.append(gs)
             x = np.asarray(m.f(f"reset_{guard}")(xa[:flow.nx], p)).ravel()
@@ -496,7 +504,7 @@ class GaitNLP:
         for i, P in sec.periodic + ([(sec.angle_index, sec.period)] if sec.angle_index is not None else []):
             turns[i] = P * np.round((s_end[i] - guess.s[i]) / P)
         return {"nodes": nodes, "guard_nodes": gnodes, "guard_steps": gsteps_all, "guard_scale": gscales,
-                "departure": deps, "turns": turns}
+                "departure": deps, "loaded": load, "turns": turns}
 
     def start_vector(self, guess):
         """The (scaled) variables of another starting orbit with this NLP's event sequence."""
