@@ -3,7 +3,8 @@ derivative-free global search and a brute-force grid over the same box, in the s
 
 The derivative-free side never sees the NLP: at a design point it finds the gaits the planner's
 own tools find (forward iteration of section points of the search box and of the best points met
-so far, one batch through the compiled engine, every settled point polished by shooting), and
+so far, one batch through the compiled engine, every settled point polished by Newton on the
+compiled engine's map and exact monodromy, the orbit then built by planner.sim.shooting.orbit_at), and
 scores the best of them by the objective with an exact penalty on the bounds (max |multiplier|
 <= 0.9, and for the DSAC the tip's departure from the take-off wall at release, the NLP's own
 `departure` condition, evaluated on the shooting orbit). scipy's differential_evolution searches
@@ -11,8 +12,9 @@ the box (Sobol initialisation, fixed seed), Nelder-Mead polishes its best point 
 derivative-free); the grid scores every point of a regular grid the same way.
 
 Checks (issue 17): DE reaches the NLP's optimum to 1e-4 relative on the DSAC problems; the NLP
-is at least 10x faster (ratio of the two wall times in this run; the NLP's time is a cold start:
-a fresh NLP built, the starting gaits found, solved, verified); the grid does not beat the NLP's
+is at least 10x faster (ratio of the two wall times in this run; the NLP's time is a cold start of
+the problem: a fresh NLP built, the starting gaits found, solved, verified, after the libraries both
+methods share were loaded: scipy.stats, IPOPT's plugin, the model's flows and engine); the grid does not beat the NLP's
 optimum by more than 1e-6 relative, and the NLP's optimum beats the grid's best by no more than
 the grid's resolution (its spacing times the largest objective difference between neighbours).
 
@@ -35,7 +37,7 @@ PROBLEMS = {
                                vary=["A=0.3:1.2", "omega=8:30", "gamma=0.5:2.0"],
                                constraints=["max_abs_multiplier<=0.9"], settings={"I1": 1e-3}, grid=None),
     "parkourbot_d035": dict(model="parkourbot", objective="climb_per_leap", vary=["psi0=0.2:0.65", "zeta0_hat=0.8:0.95"],
-                            constraints=["max_abs_multiplier<=0.9"], settings={"d": 0.35}, grid=(46, 31)),
+                            constraints=["max_abs_multiplier<=0.9"], settings={"d": 0.35}, grid=(46, 31), ics=16),
 }
 PENALTY = 10.0           # per unit of a bound's violation, relative to the objective's scale
 
@@ -59,7 +61,6 @@ class BestGait:
         from climb.planner.analysis.sweep import initial_conditions
         from climb.planner.sim.batch import batch_map
         from climb.planner.sim.poincare import NoOrbit
-        from climb.planner.sim.shooting import find_fixed_point
         pb, m, sec = self.pb, self.pb.model, self.pb.section
         p = pb.design.params(theta)
         S = np.vstack(self.incumbents[-3:] + [initial_conditions(m, sec, p, self.ics)])
@@ -72,17 +73,44 @@ class BestGait:
         d = np.max(np.abs(sec.diff(r2.images, I)), axis=1)
         seen = []
         for s in I[np.nan_to_num(d, nan=np.inf) < 5e-2 * max(1.0, float(np.max(np.abs(I))))]:
-            if any(np.max(np.abs(sec.diff(s, q))) < 1e-6 for q in seen):
+            # a settled point near a gait already polished is that gait (forward iteration has
+            # not converged to 1e-6 near a multiplier of 0.9)
+            if any(np.max(np.abs(sec.diff(s, q))) < 1e-3 * max(1.0, float(np.max(np.abs(q)))) for q in seen):
                 continue
             try:
-                o = find_fixed_point(m, sec.name, p, guesses=[s], warmup=0)
+                o = self.polish(s, p)
             except NoOrbit:
+                continue
+            if o is None:
                 continue
             if any(np.max(np.abs(sec.diff(o.points[0], q))) < 1e-6 for q in seen):
                 continue
             seen.append(o.points[0])
             out.append(o)
         return out
+
+    def polish(self, s, p):
+        """Newton on the compiled engine's map and exact monodromy (the planner's shooting without
+        its slower fallbacks: a point that does not converge in 12 steps is not a gait here)."""
+        from climb.planner.sim.engine import loaded_engine
+        from climb.planner.sim.shooting import find_fixed_point, orbit_at
+        m, sec = self.pb.model, self.pb.section
+        eng = loaded_engine(m)
+        if eng is None:
+            return find_fixed_point(m, sec.name, p, guesses=[s], warmup=0, max_iterations=12)
+        z = np.asarray(s, float)
+        for _ in range(12):
+            s1, outcome, M = eng.map(sec.name, z, p, leaps=1, monodromy=True)
+            if outcome != "completed":
+                return None
+            r = sec.diff(s1, z)
+            if np.max(np.abs(r)) < 1e-11 * max(1.0, float(np.max(np.abs(z)))):
+                return orbit_at(m, sec, z, p)
+            try:
+                z = sec.wrap(z + np.linalg.solve(M - np.eye(len(z)), -r))
+            except np.linalg.LinAlgError:
+                return None
+        return None
 
     def score(self, orbit):
         """(objective, violation) of one orbit."""
@@ -127,8 +155,29 @@ class BestGait:
     best = None            # (penalised value, design, section point, max |multiplier|, climb per leap)
 
 
+def warm_libraries(model_name):
+    """One-time process costs neither method should be charged with: importing scipy.stats (the
+    Sobol samples of both), loading IPOPT's plugin, the model's CasADi flows and compiled engine."""
+    import casadi as ca
+    import scipy.stats  # noqa: F401
+
+    from climb.planner.sim.batch import compiled_engine
+    from climb.planner.sim.integrate import phase_flow
+    from climb.planner.sim.model import load_model
+    x = ca.MX.sym("x")
+    ca.nlpsol("warm", "ipopt", {"x": x, "f": (x - 1) ** 2},
+              {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"})(x0=0)
+    m = load_model(model_name)
+    for phase in m.desc["phases"]:
+        phase_flow(m, phase)
+    compiled_engine(m)
+
+
 def nlp_cold(spec):
+    """The NLP's wall time from nothing of the problem: a fresh Problem and NLP (built, solved from
+    its starting gaits, verified); the libraries warmed first (warm_libraries)."""
     from climb.planner.optimize.solve import Optimizer, Problem, optimize
+    warm_libraries(spec["model"])
     t0 = time.perf_counter()
     pb = Problem(spec["model"], spec["objective"], 1, spec["vary"], spec["constraints"], settings=spec["settings"])
     res = optimize(None, None, problem=pb, optimizer=Optimizer(pb))
@@ -138,7 +187,7 @@ def nlp_cold(spec):
 def run_problem(name, spec, quick=False):
     res, t_nlp, pb = nlp_cold(spec)
     f_nlp = res["objective"]["value"]
-    ev = BestGait(pb)
+    ev = BestGait(pb, ics=spec.get("ics", 128))
     ev.scale = abs(f_nlp)
     bounds = list(zip(pb.lo, pb.hi))
     t0 = time.perf_counter()
@@ -158,12 +207,12 @@ def run_problem(name, spec, quick=False):
                   "evaluations": ev.evaluations, "best_gait": ev.best},
            "relative_difference": abs(f_de - f_nlp) / abs(f_nlp), "speed_ratio": t_de / t_nlp}
     if spec.get("grid") and not quick:
-        out["grid"] = grid_check(pb, spec["grid"], f_nlp)
+        out["grid"] = grid_check(pb, spec["grid"], f_nlp, spec.get("ics", 128))
     return name, out, res
 
 
-def grid_check(pb, shape, f_nlp):
-    ev = BestGait(pb)
+def grid_check(pb, shape, f_nlp, ics=128):
+    ev = BestGait(pb, ics=ics)
     ev.scale = abs(f_nlp)
     xs = np.linspace(pb.lo[0], pb.hi[0], shape[0])
     ys = np.linspace(pb.lo[1], pb.hi[1], shape[1])

@@ -101,11 +101,30 @@ class Tag:
     index: int | None = None       # the user constraint it belongs to (kind "bound")
 
 
+# (id of the model's loaded functions, refinement, phase, steps, design) -> (those functions, F).
+# The entry holds the functions dict itself and a hit must be that very object: an id is unique
+# only among live objects, and the reference keeps it live while the entry exists.
+_INTERVALS: dict = {}
+
+
 def _interval_function(model, phase, steps, design):
     """(x_aug, theta, D) -> (state after D, the states after each of the steps, d x_end / d x).
 
     The design variables theta, not the whole parameter vector, are its input: the NLP's
     derivatives then have as many parameter directions as there are varied names."""
+    key = (id(model.functions), getattr(model, "step_refinement", 1), phase, steps, tuple(design.names),
+           design.base.tobytes())
+    hit = _INTERVALS.get(key)
+    if hit is not None and hit[0] is model.functions:
+        return hit[1]
+    if len(_INTERVALS) > 256:
+        _INTERVALS.clear()
+    F = _build_interval_function(model, phase, steps, design)
+    _INTERVALS[key] = (model.functions, F)
+    return F
+
+
+def _build_interval_function(model, phase, steps, design):
     flow = phase_flow(model, phase)
     x = ca.SX.sym("x", flow.nx)
     xa = ca.vertcat(x, ca.SX.sym("w")) if flow.has_work else x
