@@ -59,7 +59,7 @@ def test_prototype_search_confirms_its_attractor_independently():
     # point of the CasADi engine's map too, its max |mu| is exp of the largest Lyapunov
     # exponent (Benettin, 300 leaps), and no start ends on a period-2 gait
     from climb.planner.sim.batch import batch_map
-    from climb.planner.figures.gallery import _prototype_search
+    from climb.planner.figures.gallery.dsac import _prototype_search
     from climb.planner.analysis.lyapunov import largest_exponent
     from climb.planner.sim.poincare import Section
     m = model("dsac")

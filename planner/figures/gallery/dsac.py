@@ -1,46 +1,19 @@
-"""`climb reproduce`: the thesis's bifurcation figures recomputed, with captions.
-
-Every number in the generated docs/gallery.md is computed by this module in the same run
-(nothing is copied from a previous run); each entry says what the thesis shows, what the
-toolchain shows and the verdict. `fast` trims the sweeps (fewer values, initial conditions
-and leaps) so that the whole gallery takes minutes on 2 cores; the full mode refines them.
-"""
+"""The gallery's DSAC entries (Chapter 3): branches in omega, I1, gamma and A, the doubling curves, the orbit diagram, spectra, the limping gait and the prototype search."""
 from __future__ import annotations
-
-import time
-from pathlib import Path
-
 import numpy as np
+from ...sim.model import load_model
+from .common import _continue, _fmt_bifs
 
-from ..sim.model import load_model
 
 DSAC_GUESS = [0.4708, -2.4174, 3.4994]      # a point near the period-1 gait at I1 = 1e-3, omega = 10
+
+
 LIMP_GUESS = [-0.0303, -5.3703, 3.1069]     # near the period-2 gait at I1 = 1e-3, omega = 23.3
-PK_GUESS = [-0.4555, -0.1347]
-PK_PRINTED = {"c_t": 0.0, "c_zeta_hat": 0.4770, "c_psi_hat": 0.2276}   # torque reading, Table 5.1's values as the groups
-DEG = np.pi / 180
-
-
-def _continue(model, section, p, name, lo, hi, guesses, period=1, switch=True):
-    from ..analysis.continuation import branches_to_dict, continue_branch
-    from ..analysis.problems import model_problem
-    pb, z0, lam0 = model_problem(model, section, p, name, period=period, guesses=guesses)
-    branches, bifs = continue_branch(pb, z0, lam0, lo, hi, switch=switch)
-    return pb, branches, bifs, branches_to_dict(model.name, name, branches, bifs,
-                                                 state_names=pb.section.state_names)
-
-
-def _fmt_bifs(bifs, name):
-    out = []
-    for b in bifs:
-        crit = f" {b.criticality}" if b.criticality else ""
-        out.append(f"{crit} {b.type.replace('_', ' ')} of period {b.period} at {name} = {b.value:.6f}".strip())
-    return "; ".join(out) if out else "none"
 
 
 def dsac_omega(out, fast, log):
     """Fig 3.8a / 3.9a: the omega continuation at I1 = 1e-3, with branch switching."""
-    from .analysis import plot_branches
+    from ..analysis import plot_branches
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10})
     pb, branches, bifs, d = _continue(m, "release", p, "omega", 8.0, 30.0, [DSAC_GUESS])
@@ -81,7 +54,7 @@ def _omega_verdict(pd, bifs, folds, borders):
 
 def dsac_inertia(out, fast, log):
     """Fig 3.8b: I1 = 3.3e-4."""
-    from .analysis import plot_branches
+    from ..analysis import plot_branches
     m = load_model("dsac")
     p = m.with_params({"I1": 3.3e-4, "omega": 10})
     pb, branches, bifs, d = _continue(m, "release", p, "omega", 6.0, 30.0, None)
@@ -99,9 +72,9 @@ def dsac_inertia(out, fast, log):
 
 
 def _doubling_curve(mu_name, lo, hi, strict_entry=True):
-    from ..analysis.bifurcation import continue_curve, crossing
-    from ..analysis.continuation import continue_branch
-    from ..analysis.problems import model_problem
+    from ...analysis.bifurcation import continue_curve, crossing
+    from ...analysis.continuation import continue_branch
+    from ...analysis.problems import model_problem
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 25.5})
     pb, z0, lam0 = model_problem(m, "release", p, "omega", guesses=[[0.4339, -4.71, 3.50]],
@@ -114,7 +87,7 @@ def _doubling_curve(mu_name, lo, hi, strict_entry=True):
 
 def dsac_gamma(out, fast, log):
     """Fig 3.10a / 3.11a: the gamma continuation at I1 = 1e-3, omega = 15."""
-    from .analysis import plot_branches
+    from ..analysis import plot_branches
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 15})
     pb, branches, bifs, d = _continue(m, "release", p, "gamma", 0.5, 1.3, [[0.45, -3.6, 3.5]])
@@ -196,14 +169,14 @@ def dsac_amplitude(out, fast, log):
 
 def dsac_sweep(out, fast, log):
     """Fig 3.9a / 3.14 counterpart: forward iteration over omega with Lyapunov exponents."""
-    from .analysis import plot_sweep
-    from ..sim.poincare import Section
-    from ..analysis.sweep import initial_conditions, orbit_diagram, sweep_to_dict
+    from ..analysis import plot_sweep
+    from ...sim.poincare import Section
+    from ...analysis.sweep import initial_conditions, orbit_diagram, sweep_to_dict
     m = load_model("dsac")
     p = m.with_params({"I1": 1e-3, "omega": 10})
     sec = Section(m, "release")
     # with the compiled engine the full-size sweep takes seconds: --fast trims it only without one
-    from ..sim.batch import compiled_engine
+    from ...sim.batch import compiled_engine
     small = fast and compiled_engine(m) is None
     values = np.arange(20.0, 28.01, 1.0 if small else 0.25)
     ics = np.vstack([[0.434, -4.41, 3.5008], LIMP_GUESS, initial_conditions(m, sec, p, 2 if small else 12)])
@@ -236,9 +209,9 @@ def dsac_spectra(out, fast, log):
     """Fig 3.12 counterpart: Welch spectra of the period-1 and period-2 gaits."""
     import matplotlib.pyplot as plt
 
-    from ..sim.poincare import Section
-    from ..sim.shooting import find_fixed_point
-    from ..analysis.spectra import orbit_spectrum, peak_power
+    from ...sim.poincare import Section
+    from ...sim.shooting import find_fixed_point
+    from ...analysis.spectra import orbit_spectrum, peak_power
     m = load_model("dsac")
     sec = Section(m, "release")
     cases = []
@@ -321,182 +294,6 @@ def dsac_limping(out, fast, log, omega_entry):
             "here": here, "verdict": verdict, "data": {}}
 
 
-def _pk_fig56(m, p):
-    from ..sim.shooting import find_fixed_point
-    a = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS]).max_abs_multiplier
-    c2 = [{"zeta0_hat": 0.87}, {"zeta0_hat": 0.90}]
-    b = find_fixed_point(m, "touchdown", p, period=2, controls=c2, guesses=[PK_GUESS]).max_abs_multiplier
-    c4 = [{"zeta0_hat": 0.90, "psi0": 30 * DEG}, {"zeta0_hat": 0.95, "psi0": 35 * DEG}]
-    c = find_fixed_point(m, "touchdown", p, period=4, controls=c4, guesses=[PK_GUESS]).max_abs_multiplier
-    return np.array([a, b, c])
-
-
-PK_THESIS = np.array([0.9007, 0.8652, 0.5746])
-# least-squares fit of (c_zeta_hat, c_t_hat) in the drag reading to the three printed multipliers
-# (recomputed in the full mode; the fast mode evaluates the model at these values)
-PK_DRAG_FIT = (0.4674, 0.4776)
-
-
-def parkourbot_fig56(out, fast, log):
-    """Fig 5.6 (a)-(c): the ParkourBot's gaits and their multipliers under the damping readings."""
-    m = load_model("parkourbot")
-    rows = []
-    rows.append(("torque damper, Table 5.1's printed values as the groups (c_zeta_hat 0.4770, c_psi_hat 0.2276)",
-                 _pk_fig56(m, m.with_params(PK_PRINTED))))
-    rows.append(("drag on the body's velocity (Eq 5.3 as printed), c_zeta_hat = c_t_hat = 0.4770 "
-                 "(c/sqrt(g/l0) with c_zeta = c_psi = 1, as Table 5.1 computes c_zeta_hat)",
-                 _pk_fig56(m, m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770}))))
-    fit = PK_DRAG_FIT
-    if not fast:
-        from scipy.optimize import least_squares
-
-        def resid(x):
-            return _pk_fig56(m, m.with_params({"c_psi": 0.0, "c_zeta_hat": x[0], "c_t_hat": x[1]})) - PK_THESIS
-        fit = tuple(least_squares(resid, PK_DRAG_FIT, diff_step=1e-3, max_nfev=30).x)
-    rows.append((f"drag reading, coefficients fitted to the three printed values (c_zeta_hat {fit[0]:.4f}, "
-                 f"c_t_hat {fit[1]:.4f})",
-                 _pk_fig56(m, m.with_params({"c_psi": 0.0, "c_zeta_hat": fit[0], "c_t_hat": fit[1]}))))
-    errs = [float(np.max(np.abs(v - PK_THESIS) / PK_THESIS)) for _l, v in rows]
-    here = " ".join(f"{lab}: {v[0]:.4f}, {v[1]:.4f}, {v[2]:.4f} (worst {e * 100:.2f} %)."
-                    for (lab, v), e in zip(rows, errs))
-    return {"id": "parkourbot-fig56", "title": "ParkourBot: Fig 5.6 (a)-(c) and the damping readings (item 7)",
-            "figure": None,
-            "thesis": "max |multiplier| 0.9007 (a: period 1, psi0 = 30 deg, zeta0_hat = 0.93), 0.8652 (b: period 2, "
-                      "zeta0_hat 0.87 / 0.90), 0.5746 (c: period 4, psi0 30 / 35 deg, zeta0_hat 0.90 / 0.95).",
-            "here": here + " The spec's default is the drag reading with the printed coefficient (c_psi = 0, "
-                           "c_zeta = c_t = 1.54 N s/m: c_zeta_hat = c_t_hat = 0.4770); the torque-damper reading "
-                           "with Table 5.1's physical values is `--set c_t=0 --set c_zeta=1 --set c_psi=1`.",
-            "verdict": (f"reproduced under the drag reading: within {errs[1] * 100:.1f} % with the printed "
-                        f"coefficient, to 3 digits ({errs[2] * 100:.2f} %) with two fitted coefficients for three "
-                        f"numbers; the torque-damper reading is {errs[0] * 100:.0f} % off"),
-            "data": {"errors": errs}}
-
-
-def dtar_readings(out, fast, log):
-    """DTAR Eq 4.14 and the eccentric force's direction (item 7)."""
-    from climb.modelgen import dtar
-    p = dtar.resolve_params()
-    v = dtar.climb_rate(p)
-    perp = dtar.jamming_omega_min(p, direction="perpendicular")
-    horiz = dtar.jamming_omega_min(p, direction="horizontal")
-    printed = dtar.jamming_omega_min_printed(p)
-    rel = abs(v - dtar.PRINTED_V_EQ_4_14) / dtar.PRINTED_V_EQ_4_14
-    return {"id": "dtar-readings", "title": "DTAR: Eq 4.14 and the force direction in the jammed pose (item 7)",
-            "figure": None,
-            "thesis": f"Eq 4.14: V = {dtar.PRINTED_V_EQ_4_14} m/s at Table 4.1; Eq 4.8-4.10's jamming threshold with a "
-                      "sec(theta_m) factor (F perpendicular to the body).",
-            "here": f"Eq 4.13 at Table 4.1: V = {v:.6f} m/s ({rel * 100:.3f} % from the printed value). Jamming "
-                    f"threshold from the contact LP: {perp:.2f} rad/s with F perpendicular to the body (the default "
-                    f"reading), {horiz:.2f} rad/s with F horizontal; the printed formula's real reading gives "
-                    f"{printed:.2f} rad/s, {abs(printed - horiz) / horiz * 100:.1f} % from the horizontal reading.",
-            "verdict": ("Eq 4.14 reproduced" if rel < 5e-4 else "Eq 4.14 not reproduced") +
-                       "; both force directions documented (docs/dtar.md), both far below Table 4.1's 600 rad/s",
-            "data": {}}
-
-
-def parkourbot_energy(out, fast, log):
-    """Fig 5.7: the energy input (zeta0_hat) sweep with multipliers and climb per leap."""
-    m = load_model("parkourbot")
-    # the drag reading with the printed coefficient (the reading that reproduces Fig 5.6)
-    p = m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770})
-    pb, branches, bifs, d = _continue(m, "touchdown", p, "zeta0_hat", 0.85, 0.99, [PK_GUESS], switch=False)
-    import matplotlib.pyplot as plt
-    pts = d["branches"][0]["points"]
-    v = np.array([q["value"] for q in pts])
-    mu = np.array([q["max_abs_multiplier"] for q in pts])
-    climb = np.array([q.get("climb_per_leap") or np.nan for q in pts])
-    # the leg-angle sweep at zeta0_hat = 0.93 (Fig 5.7's companion)
-    _pb, _br, bifs_psi, d_psi = _continue(m, "touchdown", p, "psi0", 20 * DEG, 45 * DEG, [PK_GUESS], switch=False)
-    pp = d_psi["branches"][0]["points"]
-    psi_v = np.array([q["value"] for q in pp]) / DEG
-    psi_mu = np.array([q["max_abs_multiplier"] for q in pp])
-    psi_climb = np.array([q.get("climb_per_leap") or np.nan for q in pp])
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(5.6, 4.8), sharex=True)
-    a1.plot(v, mu, "-", color="C0")
-    a1.axhline(1.0, color="0.5", lw=0.8)
-    a1.set_ylabel("max |multiplier|")
-    a2.plot(v, climb * 100, "-", color="C2")
-    a2.axhline(0.0, color="0.5", lw=0.8)
-    a2.set_ylabel("climb per leap [cm]")
-    a2.set_xlabel("zeta0_hat (leg length at touch-down; smaller = more energy)")
-    zero = None
-    sgn = np.sign(climb)
-    for i in range(len(v) - 1):
-        if np.isfinite(climb[i]) and np.isfinite(climb[i + 1]) and sgn[i] != sgn[i + 1]:
-            zero = v[i] - climb[i] * (v[i + 1] - v[i]) / (climb[i + 1] - climb[i])
-            a1.axvline(zero, color="tab:green", lw=1)
-            a2.axvline(zero, color="tab:green", lw=1)
-    for b in bifs:
-        a1.plot([b.value], [1.0], "D", color="tab:green", mfc="none")
-    a1.set_title("ParkourBot: period-1 gaits against the energy input (Fig 5.7)")
-    path = out / "parkourbot_energy.png"
-    fig.savefig(path)
-    plt.close(fig)
-    fig2, (b1, b2) = plt.subplots(2, 1, figsize=(5.6, 4.8), sharex=True)
-    b1.plot(psi_v, psi_mu, "-", color="C0")
-    b1.axhline(1.0, color="0.5", lw=0.8)
-    b1.set_ylabel("max |multiplier|")
-    b2.plot(psi_v, psi_climb * 100, "-", color="C2")
-    b2.axhline(0.0, color="0.5", lw=0.8)
-    b2.set_ylabel("climb per leap [cm]")
-    b2.set_xlabel("psi0 [deg] (zeta0_hat = 0.93)")
-    b1.set_title("ParkourBot: period-1 gaits against the leg angle at touch-down")
-    path2 = out / "parkourbot_leg_angle.png"
-    fig2.savefig(path2)
-    plt.close(fig2)
-    here_psi = (f" Leg angle psi0 over [{psi_v.min():.1f}, {psi_v.max():.1f}] deg at zeta0_hat = 0.93: max |multiplier| "
-                f"{psi_mu.min():.3f} to {psi_mu.max():.3f}, climb per leap {np.nanmin(psi_climb) * 100:.2f} to "
-                f"{np.nanmax(psi_climb) * 100:.2f} cm; bifurcations: {_fmt_bifs(bifs_psi, 'psi0 [rad]')} "
-                f"(figure gallery/{path2.name}).")
-    here = (f"Drag reading, the spec's default (c_psi = 0, c_zeta_hat = c_t_hat = 0.4770). Continuation in zeta0_hat over [0.85, 0.99]: max |multiplier| rises from {mu.min():.3f} to "
-            f"{mu.max():.3f} with zeta0_hat (less energy, less stable); bifurcations: {_fmt_bifs(bifs, 'zeta0_hat')}"
-            + (f"; climbing stops (jumping in place) at zeta0_hat = {zero:.4f}" if zero is not None else "") + "."
-            + here_psi)
-    return {"id": "parkourbot-energy", "title": "ParkourBot: energy input and leg angle sweeps (Fig 5.7)",
-            "figure": path.name,
-            "thesis": "Higher energy input (more leg retraction, smaller zeta0_hat) gives smaller multipliers; a "
-                      "critical zeta0_hat separates climbing up from climbing down.",
-            "here": here,
-            "verdict": ("reproduced qualitatively (the trend" + (", and a critical zeta0_hat between climbing up "
-                                                                  "and down)" if zero is not None else ")")
-                        if mu[0] < mu[-1] else "not reproduced"),
-            "data": {"d": d}}
-
-
-def parkourbot_height_control(out, fast, log):
-    """Sec 5.4, Fig 5.11-5.12: a PI law on the energy input at each touch-down holding 55 cm."""
-    import matplotlib.pyplot as plt
-
-    from ..analysis.control import PID, closed_loop
-    from ..sim.shooting import find_fixed_point
-    m = load_model("parkourbot")
-    p = m.with_params({"c_psi": 0.0, "c_zeta_hat": 0.4770, "c_t_hat": 0.4770})
-    o = find_fixed_point(m, "touchdown", p, guesses=[PK_GUESS])
-    ctl = PID(target=0.55, kp=0.2, ki=0.05, u_ref=0.955)
-    run = closed_loop(m, "touchdown", o.points[0], p, ctl, leaps=80)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(5.6, 4.6), sharex=True)
-    a1.plot(run.times, run.heights * 100, ".-", ms=3)
-    a1.axhline(55, color="0.4", ls=":", lw=0.8)
-    a1.set_ylabel("height at touch-down [cm]")
-    a2.plot(run.times, run.inputs, ".-", ms=3, color="C2")
-    a2.set_ylabel("zeta0_hat (energy input)")
-    a2.set_xlabel("t [s]")
-    a1.set_title("ParkourBot: closed-loop height control (PI on zeta0_hat per touch-down)")
-    path = out / "parkourbot_height_control.png"
-    fig.savefig(path)
-    plt.close(fig)
-    tail = run.heights[-20:]
-    err = float(np.max(np.abs(tail - 0.55))) if len(tail) else np.inf
-    return {"id": "parkourbot-height", "title": "ParkourBot: closed-loop height control (Sec 5.4, Fig 5.11-5.12)",
-            "figure": path.name,
-            "thesis": "A PID on the energy input at each touch-down, from the height error at the section, holds the "
-                      "robot at 55 cm (experiment; the gains are not given).",
-            "here": f"Drag reading, the spec's default (c_psi = 0, c_zeta_hat = c_t_hat = 0.4770), PI gains kp = 0.2, ki = 0.05 (per metre of error, on zeta0_hat): {run.outcome}; over "
-                    f"the last 20 of 80 leaps the height stays within {err * 1000:.1f} mm of 55 cm and the input settles "
-                    f"at zeta0_hat = {run.inputs[-1]:.4f} (the jump-in-place input).",
-            "verdict": "reproduced in simulation" if err < 0.01 else "not reproduced", "data": {}}
-
-
 def _prototype_search(m, p, n, strict, leaps=500, discard=400):
     """Forward iteration from an n x n x n grid of the release section's search box, every
     attractor then confirmed by shooting (the smallest period whose orbit the attractor's last
@@ -506,10 +303,10 @@ def _prototype_search(m, p, n, strict, leaps=500, discard=400):
     the same configuration: the spec declares theta periodic, so Section.diff does it). Confirmation by shooting matters here: these orbits contract slowly
     (max |mu| near 0.96), so after the transient the orbit diagram's period test (1e-6) still
     sees some starts as aperiodic or of a spurious long period."""
-    from ..sim.model import ModelError
-    from ..sim.poincare import Section
-    from ..sim.shooting import find_fixed_point
-    from ..analysis.sweep import orbit_diagram
+    from ...sim.model import ModelError
+    from ...sim.poincare import Section
+    from ...sim.shooting import find_fixed_point
+    from ...analysis.sweep import orbit_diagram
     sec = Section(m, "release")
     lo, hi = (np.array(v).ravel() for v in m.functions["section_release_search_box"](p))
     axes = [lo[i] + (hi[i] - lo[i]) * (np.arange(n) + 0.5) / n for i in range(len(lo))]
@@ -599,63 +396,3 @@ def dsac_prototype(out, fast, log):
             "thesis": "A period-2 climbing gait of the prototype with Table 3.2's parameters (omega = 16.5 rad/s, "
                       "A = 0.27 rad, gamma = 0.769), correlated with simulation.",
             "here": here, "verdict": verdict, "data": {}}
-
-
-ENTRIES = ("dsac_omega", "dsac_inertia", "dsac_gamma", "dsac_amplitude", "dsac_sweep", "dsac_spectra", "dsac_limping",
-           "dsac_prototype", "parkourbot_fig56", "parkourbot_energy", "parkourbot_height_control",
-           "dtar_readings")
-
-
-def build_gallery(out_dir="docs", fast=True, log=print, only=None):
-    """Recompute every entry, write out_dir/gallery/*.png and out_dir/gallery.md."""
-    out_root = Path(out_dir)
-    figs = out_root / "gallery"
-    figs.mkdir(parents=True, exist_ok=True)
-    entries = []
-    omega = None
-    t_all = time.perf_counter()
-    for name in ENTRIES:
-        if only and name not in only:
-            continue
-        t0 = time.perf_counter()
-        fn = globals()[name]
-        if name == "dsac_limping":
-            if omega is None:
-                omega = dsac_omega(figs, fast, log)
-            e = fn(figs, fast, log, omega)
-        else:
-            e = fn(figs, fast, log)
-        if name == "dsac_omega":
-            omega = e
-        e["seconds"] = time.perf_counter() - t0
-        log(f"{name}: {e['seconds']:.0f} s; {e['verdict']}")
-        entries.append(e)
-    md = _markdown(entries, fast, time.perf_counter() - t_all)
-    (out_root / "gallery.md").write_text(md)
-    return entries
-
-
-def _markdown(entries, fast, seconds):
-    lines = ["# Gallery: the thesis's bifurcation figures, recomputed", "",
-             "Generated by `climb reproduce" + (" --fast" if fast else "") + "` "
-             "(planner/figures/gallery.py); every number below was computed in that run. Regenerate after any change "
-             "to the models or the planner. Each entry: what the thesis shows, what the toolchain shows, the "
-             "verdict.", ""]
-    lines += ["| figure | verdict |", "|---|---|"]
-    for e in entries:
-        lines.append(f"| [{e['title']}](#{e['id']}) | {e['verdict']} |")
-    lines.append("")
-    for e in entries:
-        lines += [f"<a id=\"{e['id']}\"></a>", f"## {e['title']}", ""]
-        if e.get("figure"):
-            lines += [f"![{e['title']}](gallery/{e['figure']})", ""]
-        lines += [f"**Thesis.** {e['thesis']}", "", f"**Here.** {e['here']}", "", f"**Verdict.** {e['verdict']}", ""]
-    lines += ["## How the numbers are computed", "",
-              "Continuation: pseudo-arclength on the shooting system (planner/analysis/continuation.py), exact Jacobians, "
-              "bifurcations located by Brent's method on the step length from the test functions of the exact "
-              "monodromy; border collisions where the event-located simulation stops agreeing with the shooting "
-              "sequence; branch switching at doublings along the null vector of the period-2k system. Two-"
-              "parameter curves: planner/analysis/bifurcation.py. Orbit diagrams, Lyapunov exponents (Benettin, exact "
-              "Jacobians across impacts) and Welch spectra: planner/analysis/sweep.py, lyapunov.py, spectra.py. "
-              "Tests: tests/test_continuation.py, test_bifurcation.py, test_sweep.py.", ""]
-    return "\n".join(lines)
