@@ -7,6 +7,7 @@ turns on the slower variants (more random points, longer horizons).
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from functools import lru_cache
@@ -171,3 +172,43 @@ def run_cli_cases(cases, timeout=300, env=None):
     return {k: tuple(v) for k, v in json.loads(r.stdout).items()}
 
 
+# -- helpers of the mechanics tests (test_mechanics, test_appendix_b) ----------------------
+# -- random states ----------------------------------------------------------------------
+def random_state(m, phase, r):
+    """A plausible state of a phase: coordinates in range, velocities O(1) in model units."""
+    st = m.desc["phases"][phase]["state"]
+    p = m.default_params()
+    P = dict(zip(m.param_names, p))
+    x = np.zeros(len(st))
+    for i, name in enumerate(st):
+        if name in ("x", "y"):
+            L = P.get("d_wall", P.get("l0", P.get("h", 1.0)))
+            x[i] = r.uniform(-L, L)
+        elif name in ("theta", "psi"):
+            x[i] = r.uniform(-1.2, 1.2) + (0.0 if m.name != "slip_hopper" or name != "psi" else math.pi / 2)
+        elif name == "zeta":
+            x[i] = P["l0"] * r.uniform(0.3, 1.0)
+        elif name == "tau":
+            x[i] = r.uniform(0, 2 * math.pi)
+        elif name == "x_foot":
+            x[i] = -P["d"] / 2 if "d" in P else r.uniform(-1, 1)
+        elif name == "y_foot":
+            x[i] = r.uniform(-0.5, 0.5)
+        elif name.endswith("_dot"):
+            L = P.get("d_wall", P.get("l0", P.get("h", 1.0)))
+            rate = P.get("omega", 1.0 / math.sqrt(L / P["g"]))
+            x[i] = r.normal() * (rate if name[:-4] in ("theta", "psi") else L * rate)
+        else:
+            raise AssertionError(name)
+    return x
+
+
+# -- DSAC helpers -------------------------------------------------------------------------
+def dsac_p(m, **kw):
+    return params(m, **kw)
+
+
+def motor(m, x, p):
+    A, om = p[m.param_index("A")], p[m.param_index("omega")]
+    tau = x[6]
+    return A * math.sin(tau), A * om * math.cos(tau), -A * om ** 2 * math.sin(tau)
