@@ -193,3 +193,38 @@ def test_period_detection_is_not_fooled_by_a_slow_flip_convergence():
     assert detect_period(sec, cycle, np.ones(1)) == 2
     approach = np.array([[0.5 + (-1) ** i * (0.1 + 1e-7 * 0.9 ** i)] for i in range(n)])
     assert detect_period(sec, approach, np.ones(1)) == 2
+
+
+def test_periodic_exponents_of_a_linear_map_are_log_eigenvalues():
+    """A linear map x -> A x + b has one fixed point; its exact exponents are log|eig(A)|, and
+    Newton from a point far away lands on the fixed point in one step."""
+    from climb.planner.analysis.lyapunov import periodic_exponents
+    A = np.array([[0.5, 0.3], [-0.2, 0.4]])
+    b = np.array([1.0, -2.0])
+    exps, mu, s = periodic_exponents(lambda x: (A @ x + b, A), np.array([5.0, 5.0]), 1)
+    assert np.allclose(s, np.linalg.solve(np.eye(2) - A, b), atol=1e-12)
+    assert np.allclose(exps, np.sort(np.log(np.abs(np.linalg.eigvals(A))))[::-1], atol=1e-14)
+
+
+def test_sweep_exponent_on_a_periodic_attractor_is_log_of_the_fixed_point_multiplier():
+    """Issue 16 item 8: on a detected period-1 attractor the sweep reports log|mu|max from the
+    exact monodromy, equal to what find_fixed_point's multipliers give (to 1e-4), not Benettin's
+    finite-orbit estimate; the same for the limping period-2 attractor (log|mu|max / 2)."""
+    from climb.planner.analysis.sweep import orbit_diagram
+    from climb.planner.sim.poincare import Section
+    from climb.planner.sim.shooting import find_fixed_point
+    m, p10 = _dsac(10)
+    o = find_fixed_point(m, "release", p10, guesses=[DSAC_GUESS])
+    pts, _eng = orbit_diagram(m, Section(m, "release"), p10, "omega", [10.0], ics=np.array([DSAC_GUESS]),
+                              leaps=260, discard=200, lyapunov_leaps=20)
+    a = pts[0].attractors[0]
+    assert a.period == 1
+    assert abs(a.lyapunov - np.log(o.max_abs_multiplier)) < 1e-4
+    limp = [-0.0303, -5.3703, 3.1069]
+    _m, p23 = _dsac(23.3)
+    o2 = find_fixed_point(m, "release", p23, period=2, guesses=[limp])
+    pts2, _eng = orbit_diagram(m, Section(m, "release"), p23, "omega", [23.3], ics=np.array([o2.points[0]]),
+                               leaps=80, discard=40, lyapunov_leaps=20)
+    a2 = pts2[0].attractors[0]
+    assert a2.period == 2
+    assert abs(a2.lyapunov - np.log(o2.max_abs_multiplier) / 2) < 1e-4

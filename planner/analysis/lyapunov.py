@@ -1,6 +1,13 @@
-"""Lyapunov exponents of a map from the product of its exact Jacobians (Benettin's method:
-the tangent map applied to an orthonormal frame, re-orthonormalised by QR every iterate;
-the exponents are the mean logs of R's diagonal, per iterate of the map).
+"""Lyapunov exponents of a map from the product of its exact Jacobians.
+
+On a periodic orbit of period k the exponents are exact: log|mu_i| / k, with mu_i the
+eigenvalues of the monodromy of the k-fold map at the orbit (periodic_exponents; the orbit's
+point is first polished by Newton on the k-fold map). Elsewhere (quasi-periodic or chaotic
+attractors) Benettin's method: the tangent map applied to an orthonormal frame,
+re-orthonormalised by QR every iterate; the exponents are the mean logs of R's diagonal, per
+iterate of the map. Benettin's mean over n iterates converges like 1/n (slower still when a
+complex pair rotates the frame), so on a periodic attractor it is only an estimate of the
+exact value.
 
 For a section map the Jacobian of each leap is the exact monodromy (flow sensitivities with
 the saltation at every impact): the compiled engine's where it runs, else
@@ -36,6 +43,48 @@ def lyapunov_spectrum(step, x0, iterations, discard=0, frame=None):
             sums += np.log(d)
         x = x_next
     return np.sort(sums / iterations)[::-1], x
+
+
+def periodic_exponents(step, s0, period, diff=None, newton=4, tol=1e-12):
+    """Exact exponents (per iterate, sorted descending) of the period-`period` orbit through s0
+    of x -> step(x)[0]: log|mu_i| / period, mu_i the eigenvalues of the product of the
+    Jacobians over one period. s0 is polished first by Newton on the k-fold map (kept only
+    while it converges, so a point already on the orbit to tol stays as it is).
+
+    diff(a, b): a - b on the map's space (periodic coordinates wrapped); default a - b.
+    Returns (exponents, multipliers, polished point)."""
+    diff = diff or (lambda a, b: np.asarray(a, float) - np.asarray(b, float))
+
+    def around(s):
+        x, M = np.array(s, dtype=float), np.eye(len(s))
+        for _ in range(period):
+            x, J = step(x)
+            M = np.asarray(J, dtype=float) @ M
+        return x, M
+
+    s = np.array(s0, dtype=float)
+    x, M = around(s)
+    r = np.asarray(diff(x, s), float)
+    for _ in range(newton):
+        if np.max(np.abs(r)) <= tol * max(1.0, np.max(np.abs(s))):
+            break
+        try:
+            ds = np.linalg.solve(M - np.eye(len(s)), -r)
+        except np.linalg.LinAlgError:
+            break
+        s_new = s + ds
+        try:
+            x_new, M_new = around(s_new)
+        except ModelError:
+            break
+        r_new = np.asarray(diff(x_new, s_new), float)
+        if not np.max(np.abs(r_new)) < np.max(np.abs(r)):
+            break
+        s, M, r = s_new, M_new, r_new
+    mu = np.linalg.eigvals(M)
+    with np.errstate(divide="ignore"):
+        exps = np.sort(np.log(np.abs(mu)) / period)[::-1]
+    return exps, mu, s
 
 
 def section_step(model, section, p, controls=None, sim=None, engine="auto"):

@@ -1,6 +1,7 @@
 """Orbit diagrams by forward iteration: many initial conditions per parameter value, transient
 discarded, attractors told apart and counted, their period detected, and for each its climb
-per leap and largest Lyapunov exponent.
+per leap and largest Lyapunov exponent: exact on a periodic attractor (log|mu| / k from the
+monodromy of the k-fold map at the attractor), Benettin's estimate on the others.
 
 All forward iteration goes through planner.sim.batch.batch_map (every value x initial condition
 in one call per recorded leap, the transient in one call), so the compiled engine is used
@@ -16,7 +17,7 @@ import numpy as np
 
 from ..sim.batch import batch_map
 from ..sim.hybrid import Simulator
-from .lyapunov import lyapunov_spectrum, section_step
+from .lyapunov import lyapunov_spectrum, periodic_exponents, section_step
 from ..sim.model import ModelError
 from ..sim.poincare import Section, _height, poincare_map
 
@@ -195,7 +196,10 @@ def _attractor_quantities(model, section, Pv, points, lyapunov_leaps, strict_ent
         if lyapunov_leaps:
             try:
                 step = section_step(model, section, Pv[iv], sim=sim, engine=engine)
-                exps, _x = lyapunov_spectrum(step, s, lyapunov_leaps)
+                if a.period:
+                    exps, _mu, _s = periodic_exponents(step, s, a.period, diff=section.diff)
+                else:
+                    exps, _x = lyapunov_spectrum(step, s, lyapunov_leaps)
                 a.lyapunov = float(exps[0])
             except ModelError:
                 a.lyapunov = None
@@ -219,6 +223,8 @@ def sweep_to_dict(model_name, parameter, points, engine=None, state_names=None):
         "model": model_name, "parameter": parameter,
         **({"state_names": state_names} if state_names else {}),
         **({"engine": engine} if engine else {}),
+        "lyapunov_method": "exact on periodic attractors (log|multiplier| / period from the monodromy); "
+                           "Benettin's estimate over --lyapunov-leaps on the others",
         "points": [{"value": q.value,
                     "attractors": [{"period": a.period, "points": [[float(x) for x in pt] for pt in a.points],
                                     "climb_per_leap": a.climb_per_leap, "lyapunov": a.lyapunov, "count": a.count}
