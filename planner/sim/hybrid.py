@@ -5,6 +5,12 @@ comes from model.json; nothing here is specific to one robot. Guards are
 bracketed on the Runge-Kutta step grid and the crossing time is refined by a
 safeguarded Newton iteration on the phase duration, g(x(T)) = 0, with
 dg/dT = grad g . f from the emitted guard Jacobians.
+
+No crossing is missed inside a step: a guard whose values at both ends of a step lie on the
+side before its crossing but whose rates say it turned towards zero and back inside the step
+(the classic grazing miss) has the extremum of its cubic Hermite interpolant checked; when the
+interpolant comes near zero the true guard's extremum is located on the flow (dg/dt = 0) and a
+crossing before it is refined like any other (graze_crossing).
 """
 from __future__ import annotations
 
@@ -85,6 +91,40 @@ def _crossed(g_prev, g_next, direction):
     return g_prev * g_next < 0.0 or (g_prev != 0.0 and g_next == 0.0)
 
 
+def hermite_extrema(h, g0, g1, r0, r1):
+    """[(s, value)] of the interior extrema (0 < s < h) of the cubic Hermite interpolant on
+    [0, h] with values g0, g1 and slopes r0, r1 at the ends."""
+    if not h > 0.0:
+        return []
+    # c(s) = g0 + r0 s + a s^2 + b s^3, with c(h) = g1, c'(h) = r1
+    a = (3.0 * (g1 - g0) / h - 2.0 * r0 - r1) / h
+    b = (r0 + r1 - 2.0 * (g1 - g0) / h) / (h * h)
+    roots = np.roots([3.0 * b, 2.0 * a, r0]) if (b != 0.0 or a != 0.0) else []
+    out = []
+    for s in roots:
+        if abs(s.imag) <= 1e-12 * h and 0.0 < s.real < h:
+            s = float(s.real)
+            out.append((s, g0 + s * (r0 + s * (a + s * b))))
+    return sorted(out)
+
+
+def graze_suspect(direction, h, g0, g1, r0, r1):
+    """s in (0, h) where a guard that is on its pre-crossing side at both ends of a step (or
+    starts on zero, as a guard whose phase begins on its surface) may have crossed zero and come
+    back inside it: the Hermite interpolant has an interior extremum that comes within a quarter
+    of the nearer non-zero end value of zero or beyond (a margin for the interpolant's own
+    error). None when not."""
+    sides = (1.0, -1.0) if direction == 0 else (-float(np.sign(direction)),)
+    for side in sides:           # side: the sign g has before the crossing
+        if not (side * g0 >= 0.0 and side * g1 > 0.0) or (g0 == 0.0 and side * r0 > 0.0):
+            continue
+        ends = [abs(v) for v in (g0, g1) if v != 0.0]
+        for s, gv in hermite_extrema(h, g0, g1, r0, r1):
+            if side * gv <= 0.25 * min(ends):
+                return s
+    return None
+
+
 class Simulator:
     def __init__(self, model: Model, method: str = "rk", strict_entry: bool = True):
         """strict_entry=False is the thesis's reading of a stance that begins with the
@@ -157,6 +197,7 @@ class Simulator:
             return "integration_failed", t0, xa, (samples_t, samples_x)
         t = 0.0
         x = np.array(xa, dtype=float)
+        rates = None             # guard rates at the chunk start (computed on first use)
         chunks = 0
         while t < T_max:
             chunks += 1
@@ -167,19 +208,35 @@ class Simulator:
             G = np.array(flow.guard_map(X[:nx, :], p)) if flow.guards else np.zeros((0, STEPS_PER_CHUNK))
             if not np.all(np.isfinite(X)):
                 return "integration_failed", t0 + t, x, (samples_t, samples_x)
+            R = np.array(flow.guard_rate_map(X[:nx, :], p)) if idx else None
+            if idx and rates is None:
+                rates = np.array(flow.guard_rates(x[:nx], p)).ravel()
             hit = None
-            gprev = gvals
+            gprev, rprev = gvals, rates
+            h = Dc / STEPS_PER_CHUNK
             for k in range(STEPS_PER_CHUNK):
                 gk = G[:, k]
+                rk = R[:, k] if R is not None else None
                 cands = [i for i in idx if _crossed(gprev[i], gk[i], dirs[i])]
+                grazes = {}
+                for i in idx:
+                    if i in cands:
+                        continue
+                    s = graze_suspect(dirs[i], h, gprev[i], gk[i], rprev[i], rk[i])
+                    if s is not None:
+                        found = self._graze_crossing(flow, i, x, p, k * h, (k + 1) * h, k * h + s, gprev[i],
+                                                     rprev[i], dirs[i])
+                        if found is not None:
+                            grazes[i] = found
+                            cands.append(i)
                 if friction is not None:
                     fr = self._friction_violation(phase, X[:nx, k], p, friction)
                     if fr is not None and fr > 0:
                         cands.append(-1)
                 if cands:
-                    hit = (k, cands, gprev.copy(), gk.copy())
+                    hit = (k, cands, gprev.copy(), gk.copy(), grazes)
                     break
-                gprev = gk
+                gprev, rprev = gk, rk
             if hit is None:
                 if record:
                     h = Dc / STEPS_PER_CHUNK
@@ -187,16 +244,20 @@ class Simulator:
                     samples_x += [X[:nx, k].copy() for k in range(STEPS_PER_CHUNK)]
                 x = X[:, -1].copy()
                 gvals = G[:, -1].copy()
+                rates = R[:, -1].copy() if R is not None else None
                 t += Dc
                 continue
-            k, cands, gp, gk = hit
-            h = Dc / STEPS_PER_CHUNK
+            k, cands, gp, gk, grazes = hit
             a, b = k * h, (k + 1) * h
             best = None
             for i in cands:
                 if i == -1:
                     d, xe = self._refine_friction(flow, x, p, a, b, friction)
                     name = "left_friction_cone"
+                elif i in grazes:
+                    s_ext, g_ext = grazes[i]
+                    d, xe = self._refine(flow, i, x, p, a, s_ext, gp[i], g_ext)
+                    name = flow.guards[i]
                 else:
                     d, xe = self._refine(flow, i, x, p, a, b, gp[i], gk[i])
                     name = flow.guards[i]
@@ -211,6 +272,32 @@ class Simulator:
                 samples_x.append(xe[:nx].copy())
             return name, t0 + t + d, xe, (samples_t, samples_x)
         return self.phases[phase].get("timeout_outcome") or f"no_event_in_{phase}", t0 + t, x, (samples_t, samples_x)
+
+    def _graze_crossing(self, flow, i, xc, p, a, b, s0, g_a, r_a, direction):
+        """(duration of the extremum, guard value there) when guard i, on its pre-crossing side
+        at both ends of the step [a, b] of the flow from xc, crosses zero before its extremum in
+        the step; None when the true guard stays on its side. The extremum (dg/dt = 0) is found
+        by a safeguarded secant on the rate, bracketed by the step's ends, starting at s0."""
+        event = flow.event_functions[i]
+        side = -float(np.sign(direction)) if direction else float(np.sign(g_a))
+        lo, hi, r_lo = a, b, r_a
+        d = min(max(s0, a), b)
+        g = None
+        for _ in range(40):
+            _xe, gv, dg = event(xc, p, d)
+            g, dg = float(gv), float(dg)
+            if side * g <= 0.0:
+                break                    # crossed: the extremum is beyond, the crossing before d
+            if dg == 0.0 or hi - lo <= 1e-14 * max(1.0, abs(b)):
+                break
+            if np.sign(dg) == np.sign(r_lo):
+                lo, r_lo = d, dg
+            else:
+                hi = d
+            d = 0.5 * (lo + hi)
+        if g is None or side * g > 0.0:
+            return None
+        return d, g
 
     def _friction_violation(self, phase, x, p, mu):
         f = self.model.functions.get(f"{phase}_contact_force")

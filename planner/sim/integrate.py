@@ -98,6 +98,12 @@ class PhaseFlow:
         gv = [model.f(f"guard_{g}")(gx, p) for g in self.guards]
         self.guard_values = ca.Function(f"{phase}_guards", [gx, p], [ca.vertcat(*gv)]) if gv else None
         self.guard_map = self.guard_values.map(K) if gv else None
+        # guard rates dg/dt = grad g . f at a state: with the values at both ends of a step they
+        # give the cubic Hermite interpolant of each guard over the step (hybrid.py looks there
+        # for a guard that crosses zero and comes back inside one step)
+        gr = [ca.mtimes(model.f(f"guard_{g}_jac")(gx, p), rhs(gx, p)) for g in self.guards]
+        self.guard_rates = ca.Function(f"{phase}_guard_rates", [gx, p], [ca.vertcat(*gr)]) if gr else None
+        self.guard_rate_map = self.guard_rates.map(K) if gr else None
         # one call per Newton step of the event search: x(D), g(x(D)) and dg/dD = grad g . f
         self.event_functions = []
         for i, g in enumerate(self.guards):

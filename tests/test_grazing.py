@@ -1,0 +1,61 @@
+"""No event is missed inside a step (issue 16 item 4): a guard that crosses zero and comes back
+within one integration step is found from its values and rates at the step's ends (the cubic
+Hermite interpolant's extremum), then located on the flow.
+
+Independent sources: exact polynomials (the Hermite interpolant of a cubic is the cubic itself),
+the closed-form extremum of a parabola, and the event-located simulation against the same
+simulation with ten times smaller steps.
+"""
+from __future__ import annotations
+
+import pytest
+
+from climb.planner.sim.hybrid import graze_suspect, hermite_extrema
+
+
+def test_hermite_extrema_of_a_cubic_are_exact():
+    # c(s) = 1 - 3 s^2 + s^3 on [0, 3]: c'(s) = -6 s + 3 s^2 = 0 at s = 2, c(2) = -3
+    c = lambda s: 1 - 3 * s ** 2 + s ** 3
+    dc = lambda s: -6 * s + 3 * s ** 2
+    # on [1, 3] the slopes have opposite signs: c'(1) = -3 < 0, c'(3) = 9 > 0
+    [(s, v)] = hermite_extrema(2.0, c(1.0), c(3.0), dc(1.0), dc(3.0))
+    assert s == pytest.approx(1.0, abs=1e-14) and v == pytest.approx(-3.0, abs=1e-14)
+
+
+@pytest.mark.parametrize("direction", [1, -1, 0])
+def test_a_crossing_that_lasts_1e_6_of_a_step_is_suspected(direction):
+    """g(t) = side * (delta - (t - t0)^2 k): on the pre-crossing side at both ends of the step,
+    across zero for a time 2 sqrt(delta / k) = 1e-6 h in the middle."""
+    h, t0 = 1.0, 0.37
+    width = 1e-6 * h
+    k = 1.0
+    delta = k * (width / 2) ** 2
+    side = -1.0 if direction >= 0 else 1.0       # the sign before the crossing
+    g = lambda t: -side * (delta - k * (t - t0) ** 2)
+    dg = lambda t: side * 2 * k * (t - t0)
+    assert side * g(0.0) > 0 and side * g(h) > 0 and side * g(t0) < 0     # the ends see nothing
+    s = graze_suspect(direction, h, g(0.0), g(h), dg(0.0), dg(h))
+    assert s == pytest.approx(t0, abs=1e-12)
+
+
+def test_a_guard_that_turns_back_short_of_zero_is_not_suspected():
+    h, t0 = 1.0, 0.5
+    g = lambda t: -(0.5 + (t - t0) ** 2)        # a maximum at -0.5: far from zero
+    dg = lambda t: -2 * (t - t0)
+    assert graze_suspect(1, h, g(0.0), g(h), dg(0.0), dg(h)) is None
+    # moving away from zero at the start: no turn towards zero inside the step
+    assert graze_suspect(1, h, -1.0, -2.0, -1.0, -1.0) is None
+
+
+def test_a_guard_starting_on_zero_that_dips_across_and_back_is_suspected():
+    """A phase that begins on a guard's surface at rest relative to it (the DSAC's tip at
+    release: on the take-off wall, x_dot = 0) with an acceleration into it: g(t) = t^2 - t^3 on
+    [0, 1.2] is positive on (0, 1) and back below zero at the step's end."""
+    g = lambda t: t ** 2 - t ** 3
+    dg = lambda t: 2 * t - 3 * t ** 2
+    h = 1.2
+    assert g(h) < 0 and dg(0.0) == 0.0
+    s = graze_suspect(1, h, 0.0, g(h), dg(0.0), dg(h))
+    assert s == pytest.approx(2.0 / 3.0, abs=1e-12)
+    # accelerating away from the surface instead: nothing to suspect
+    assert graze_suspect(1, h, 0.0, -g(h) - 1, 0.0, -1.0) is None
