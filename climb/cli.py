@@ -70,13 +70,33 @@ def _emit_json(obj):
 
 
 def _settings(pairs):
-    out = {}
-    for item in pairs or []:
-        if "=" not in item:
-            raise CliError(f"--set expects NAME=VALUE, got '{item}'")
-        k, v = item.split("=", 1)
-        out[k.strip()] = v.strip()
-    return out
+    from climb.planner.sim.model import parse_settings
+    return parse_settings(pairs)
+
+
+def _guesses(args):
+    from climb.planner.sim.model import parse_guesses
+    return parse_guesses(args.guess)
+
+
+def _model_and_params(args):
+    from climb.planner.sim.model import model_with_settings
+    return model_with_settings(args.model, _settings(args.set))
+
+
+def _default_section(m, name):
+    from climb.planner.sim.model import section_name
+    return section_name(m, name)
+
+
+def _range(text, what, step=False):
+    from climb.planner.sim.model import parse_interval
+    return parse_interval(text, what, step)
+
+
+def _param_value(m, p, name):
+    from climb.planner.sim.model import param_value
+    return param_value(m, p, name)
 
 
 # -- commands ----------------------------------------------------------------------
@@ -268,53 +288,6 @@ def _run_plan(out):
 def orbit_section(m, name):
     from climb.planner.sim.poincare import Section
     return Section(m, name)
-
-
-def _split_controls(model, settings):
-    """NAME_L / NAME_R settings become alternating per-leap controls (odd jumps L, even R)."""
-    base, left, right = {}, {}, {}
-    for k, v in settings.items():
-        if k not in model.param_names and k not in model.group_names and k[-2:] in ("_L", "_R") \
-                and (k[:-2] in model.param_names or k[:-2] in model.group_names):
-            (left if k.endswith("_L") else right)[k[:-2]] = v
-        else:
-            base[k] = v
-    if not left and not right:
-        return base, None
-    return base, [left, right]
-
-
-def _guesses(args):
-    out = []
-    for g in args.guess or []:
-        try:
-            out.append([float(v) for v in g.replace(",", " ").split()])
-        except ValueError:
-            raise CliError(f"--guess expects numbers separated by commas, got '{g}'") from None
-    return out or None
-
-
-def _model_and_params(args):
-    from climb.planner.sim.model import load_model
-    m = load_model(args.model)
-    settings, controls = _split_controls(m, _settings(args.set))
-    p = m.with_params(settings)
-    if controls:
-        # validate the controls now, for a clear error
-        for c in controls:
-            m.with_params(c, base=p)
-    return m, p, controls
-
-
-def _default_section(m, name):
-    secs = list(m.desc.get("section_order") or m.desc["sections"])
-    if not secs:
-        raise CliError(f"model {m.name} has no Poincare section")
-    if name:
-        if name not in secs:
-            raise CliError(f"model {m.name} has no section '{name}' (valid: {', '.join(secs)})")
-        return name
-    return secs[0]
 
 
 def cmd_fixed_point(args):
@@ -547,36 +520,6 @@ def cmd_bench(args):
 
 
 # -- nonlinear analysis (issue 10): continue, sweep, reproduce ------------------------------
-def _range(text, what, step=False):
-    from climb.planner.sim.model import ModelError, parse_value
-    parts = text.split(":")
-    try:
-        vals = [parse_value(what, v) for v in parts]      # SI values; angles also as 30deg
-    except ModelError as exc:
-        if "finite" in str(exc):
-            raise CliError(f"{what}: the ends must be finite and different, got '{text}'") from None
-        raise CliError(f"{what} expects A:B{':STEP' if step else ''} with numbers (angles also as 30deg), "
-                       f"got '{text}'") from None
-    if len(vals) != (3 if step else 2) and not (step and len(vals) == 2):
-        raise CliError(f"{what} expects A:B{':STEP' if step else ''}, got '{text}'")
-    import math
-    if not all(math.isfinite(v) for v in vals) or vals[0] == vals[1]:
-        raise CliError(f"{what}: the ends must be finite and different, got '{text}'")
-    if step and len(vals) == 3 and not vals[2] > 0:
-        raise CliError(f"{what}: STEP must be positive, got '{text}'")
-    return vals
-
-
-def _param_value(m, p, name):
-    from climb.planner.sim.model import ModelError
-    if name in m.param_names:
-        return float(p[m.param_index(name)])
-    if name in m.group_names:
-        return float(m.groups(p)[m.group_names.index(name)])
-    valid = m.param_names + [g for g in m.group_names if g not in m.param_names]
-    raise ModelError(f"unknown parameter '{name}' for model {m.name} (valid: {', '.join(valid)})")
-
-
 def cmd_continue(args):
     from climb.planner.analysis.continuation import branches_to_dict, continue_branch, model_problem
     from climb.planner.sim.poincare import NoOrbit
@@ -663,10 +606,7 @@ def cmd_sweep(args):
         raise CliError("sweep does not take per-leg _L/_R controls yet")
     section = _default_section(m, args.section)
     _param_value(m, p, args.param)
-    a, b, step = _range(args.range, "--range", step=True) if len(args.range.split(":")) == 3 else \
-        (None, None, None)
-    if step is None:
-        raise CliError(f"--range expects A:B:STEP, got '{args.range}'")
+    a, b, step = _range(args.range, "--range", step=True)
     if args.discard >= args.leaps:
         raise CliError(f"--discard ({args.discard}) must be less than --leaps ({args.leaps})")
     lo, hi = min(a, b), max(a, b)

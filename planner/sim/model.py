@@ -152,3 +152,96 @@ def load_model(name: str, root=None) -> Model:
     m = Model(name, desc, funcs, path)
     m.params = m.default_params()
     return m
+
+
+# -- parameters and values given as text (the command line's --set, --range, --guess, --section) --------
+def parse_settings(items) -> dict:
+    """['NAME=VALUE', ...] (repeated --set) -> {NAME: 'VALUE'}; the values are parsed by with_params."""
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ModelError(f"--set expects NAME=VALUE, got '{item}'")
+        k, v = item.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def parse_interval(text: str, what: str, step: bool = False) -> list:
+    """'A:B' (or 'A:B:STEP' with step) -> [A, B(, STEP)] in SI, angles also as 30deg; the ends
+    finite and different, STEP positive. `what` names the option in the messages."""
+    parts = text.split(":")
+    if step and len(parts) != 3:
+        raise ModelError(f"{what} expects A:B:STEP, got '{text}'")
+    try:
+        vals = [parse_value(what, v) for v in parts]
+    except ModelError as exc:
+        if "finite" in str(exc):
+            raise ModelError(f"{what}: the ends must be finite and different, got '{text}'") from None
+        raise ModelError(f"{what} expects A:B{':STEP' if step else ''} with numbers (angles also as 30deg), "
+                         f"got '{text}'") from None
+    if len(vals) != (3 if step else 2):
+        raise ModelError(f"{what} expects A:B{':STEP' if step else ''}, got '{text}'")
+    if vals[0] == vals[1]:
+        raise ModelError(f"{what}: the ends must be finite and different, got '{text}'")
+    if step and not vals[2] > 0:
+        raise ModelError(f"{what}: STEP must be positive, got '{text}'")
+    return vals
+
+
+def parse_guesses(items):
+    """['V1,V2,...', ...] (repeated --guess; commas or spaces) -> [[V1, V2, ...], ...], or None."""
+    out = []
+    for g in items or []:
+        try:
+            out.append([float(v) for v in g.replace(",", " ").split()])
+        except ValueError:
+            raise ModelError(f"--guess expects numbers separated by commas, got '{g}'") from None
+    return out or None
+
+
+def split_controls(model: Model, settings: dict):
+    """NAME_L / NAME_R settings become alternating per-leap controls (odd jumps L, even R):
+    (the other settings, [left, right] or None)."""
+    base, left, right = {}, {}, {}
+    for k, v in settings.items():
+        if k not in model.param_names and k not in model.group_names and k[-2:] in ("_L", "_R") \
+                and (k[:-2] in model.param_names or k[:-2] in model.group_names):
+            (left if k.endswith("_L") else right)[k[:-2]] = v
+        else:
+            base[k] = v
+    if not left and not right:
+        return base, None
+    return base, [left, right]
+
+
+def model_with_settings(name: str, settings: dict):
+    """(model, parameter vector, per-leap controls or None) of a named model with settings
+    applied; the controls are checked here too, for a clear error before any run."""
+    m = load_model(name)
+    base, controls = split_controls(m, settings)
+    p = m.with_params(base)
+    for c in controls or ():
+        m.with_params(c, base=p)
+    return m, p, controls
+
+
+def param_value(model: Model, p, name: str) -> float:
+    """The value of a parameter or nondimensional group at parameter vector p."""
+    if name in model.param_names:
+        return float(p[model.param_index(name)])
+    if name in model.group_names:
+        return float(model.groups(p)[model.group_names.index(name)])
+    valid = model.param_names + [g for g in model.group_names if g not in model.param_names]
+    raise ModelError(f"unknown parameter '{name}' for model {model.name} (valid: {', '.join(valid)})")
+
+
+def section_name(model: Model, name: str | None = None) -> str:
+    """`name` if the model has that Poincare section, else (name None) its first section."""
+    secs = list(model.desc.get("section_order") or model.desc["sections"])
+    if not secs:
+        raise ModelError(f"model {model.name} has no Poincare section")
+    if name:
+        if name not in secs:
+            raise ModelError(f"model {model.name} has no section '{name}' (valid: {', '.join(secs)})")
+        return name
+    return secs[0]
