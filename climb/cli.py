@@ -664,69 +664,24 @@ def cmd_reproduce(args):
     print(f"gallery: {args.out}/gallery.md ({len(entries)} entries)")
 # -- end of nonlinear analysis commands ------------------------------------------------------
 # -- basins, transition graphs and plans (issue 9: planner/cellmap, graph, plan, terrain, tasks) ------
-def _name_values(text, what):
-    if not text or "=" not in text:
-        raise CliError(f"--{what} expects NAME=V1,V2,..., got '{text}'")
-    name, vals = text.split("=", 1)
-    vals = [v.strip() for v in vals.split(",") if v.strip()]
-    if not vals:
-        raise CliError(f"--{what} {name}: no values")
-    return name.strip(), vals
-
-
-def _region(text, ndim):
-    if text is None:
-        return None
-    parts = [p for p in text.split(",") if p.strip()]
-    lo, hi = [], []
-    for part in parts:
-        if ":" not in part:
-            raise CliError(f"--region expects LO:HI per chart coordinate, comma separated, got '{text}'")
-        a, b = part.split(":", 1)
-        try:
-            lo.append(float(a))
-            hi.append(float(b))
-        except ValueError:
-            raise CliError(f"--region: '{part}' is not LO:HI numbers") from None
-    if len(lo) != ndim:
-        raise CliError(f"--region needs {ndim} ranges LO:HI, got {len(lo)}")
-    return lo, hi
-
-
-def _graph_from_args(args):
-    from climb.planner.planning.cellmap import Chart, parse_grid
-    from climb.planner.planning.graph import build_graph
-    from climb.planner.sim.model import load_model
-    m = load_model(args.model)
-    section = _default_section(m, args.section)
-    keep = [k.strip() for k in args.chart.split(",")] if args.chart else None
-    chart = Chart(m, section, keep=keep, ref=args.chart_ref)
+def _graph_options(args):
+    """The graph options of `climb graph` and `climb plan` (planner.planning.plan.graph_from_options)."""
     if not args.controller or not args.terrain:
         raise CliError("a graph needs --controller NAME=V1,V2,... and --terrain NAME=V1,V2,... (or --graph FILE)")
-    controller, terrain = _name_values(args.controller, "controller"), _name_values(args.terrain, "terrain")
-    valid = m.param_names + [g for g in m.group_names if g not in m.param_names]
-    for what, (name, _vals) in (("controller", controller), ("terrain", terrain)):
-        if name not in valid:
-            raise CliError(f"unknown {what} parameter '{name}' for model {m.name} (valid: {', '.join(valid)})")
-    grid = parse_grid(args.grid, chart.ndim) if args.grid else (30,) * chart.ndim
-    return build_graph(m, section, controller, terrain,
-                       settings=_settings(args.set), grid_shape=grid,
-                       region=_region(args.region, chart.ndim), maps=args.maps, erosion=args.erosion,
-                       check=args.check, scheduler=args.scheduler, workers=args.workers, cache=args.cache,
-                       keep=keep, ref=args.chart_ref, strict_entry=not args.thesis_contact, passive=args.passive)
+    return dict(controller=args.controller, terrain=args.terrain, settings=_settings(args.set), section=args.section,
+                chart=args.chart, chart_ref=args.chart_ref, grid=args.grid, region=args.region, maps=args.maps,
+                erosion=args.erosion, check=args.check, scheduler=args.scheduler, workers=args.workers,
+                cache=args.cache, strict_entry=not args.thesis_contact, passive=args.passive)
 
 
 def _graph_plots(tg, folder, plan_path=None):
-    import os
-
-    from climb.planner.figures.planning import plot_basins, plot_graph
-    os.makedirs(folder, exist_ok=True)
-    return [plot_basins(tg, os.path.join(folder, f"{tg.model.name}_basins.png")),
-            plot_graph(tg, os.path.join(folder, f"{tg.model.name}_graph.png"), plan_path)]
+    from climb.planner.figures.planning import plot_graph_figures
+    return plot_graph_figures(tg, folder, plan_path)
 
 
 def cmd_graph(args):
-    tg = _graph_from_args(args)
+    from climb.planner.planning.plan import graph_from_options
+    tg = graph_from_options(args.model, **_graph_options(args))
     d = tg.to_dict()
     if args.out:
         tg.write(args.out)
@@ -765,28 +720,12 @@ def cmd_graph(args):
 
 
 def cmd_plan(args):
-    from climb.planner.planning.graph import load_graph
-    from climb.planner.planning.plan import parse_node, plan, plan_sequence
-    from climb.planner.planning.terrain import load_terrain
-    if args.graph:
-        tg = load_graph(args.graph)
-        if tg.model.name != args.model:
-            raise CliError(f"graph file {args.graph} is a graph of {tg.model.name}, not {args.model}")
-    else:
-        if args.terrain_sequence:
-            load_terrain(args.terrain_sequence)     # a bad file fails before any basin is computed
-        tg = _graph_from_args(args)
-    start = parse_node(tg, getattr(args, "from"))
-    via = [parse_node(tg, v) for v in args.via or []]
-    goal = parse_node(tg, args.to) if args.to else None
-    seq = None
-    if args.terrain_sequence:
-        seq = load_terrain(args.terrain_sequence, parameter=tg.terrain)
-        pl = plan_sequence(tg, seq, start, goal, via, cost=args.cost)
-    else:
-        if goal is None:
-            raise CliError("--to is needed without --terrain-sequence")
-        pl = plan(tg, start, goal, via, cost=args.cost, method=args.search)
+    from climb.planner.planning.plan import plan_from_options
+    if not args.to and not args.terrain_sequence:
+        raise CliError("--to is needed without --terrain-sequence")
+    tg, pl, seq = plan_from_options(args.model, getattr(args, "from"), args.to, args.via, graph_file=args.graph,
+                                    graph_options=None if args.graph else _graph_options(args),
+                                    terrain_sequence=args.terrain_sequence, cost=args.cost, search=args.search)
     d = pl.to_dict(tg.model.name)
     if args.plot and pl.found:
         import os

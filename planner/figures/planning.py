@@ -2,6 +2,8 @@
 (controller, terrain) grid (Fig 6.9, 6.12, 6.15) and a planned run simulated (Fig 6.10, 6.13, 6.16)."""
 from __future__ import annotations
 
+import os
+
 from . import style  # noqa: F401  (shared rcParams, Agg backend)
 
 import matplotlib.pyplot as plt  # noqa: E402
@@ -156,3 +158,11 @@ def plot_run(tg, plan, path, seq=None):
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def plot_graph_figures(tg, folder, plan_path=None):
+    """The basin mosaic and the graph (a plan's path marked) as FOLDER/<model>_basins.png and
+    FOLDER/<model>_graph.png; returns the two paths."""
+    os.makedirs(folder, exist_ok=True)
+    return [plot_basins(tg, os.path.join(folder, f"{tg.model.name}_basins.png")),
+            plot_graph(tg, os.path.join(folder, f"{tg.model.name}_graph.png"), plan_path)]

@@ -26,9 +26,10 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from .cellmap import base_coordinate
-from .graph import TransitionGraph, fmt
-from ..sim.model import ModelError, parse_value
+from .cellmap import Chart, base_coordinate, parse_grid
+from .graph import TransitionGraph, build_graph, fmt, load_graph
+from .terrain import load_terrain
+from ..sim.model import ModelError, load_model, parse_value, section_name
 from ..sim.poincare import poincare_map
 from ..sim.hybrid import Simulator
 
@@ -430,3 +431,80 @@ def simulate_sequence(tg, seq, path, heights, max_leaps=5000, stall=200):
         elif leap - best_leap > stall:
             return _sim_result(leap, "stalled", h - seq.start, log), last_edge or f"start node {path[0]}"
     return _sim_result(max_leaps, "leap_limit", h - seq.start, log), last_edge or f"start node {path[0]}"
+
+
+# -- graphs and plans from option text (`climb graph`, `climb plan`) --------------------------------------
+def parse_name_values(text: str, what: str):
+    """'NAME=V1,V2,...' (--controller, --terrain) -> (NAME, ['V1', 'V2', ...]); values parsed later."""
+    if not text or "=" not in text:
+        raise ModelError(f"--{what} expects NAME=V1,V2,..., got '{text}'")
+    name, vals = text.split("=", 1)
+    vals = [v.strip() for v in vals.split(",") if v.strip()]
+    if not vals:
+        raise ModelError(f"--{what} {name}: no values")
+    return name.strip(), vals
+
+
+def parse_region(text, ndim: int):
+    """'LO:HI,LO:HI' (--region, one range per chart coordinate) -> ([LO, ...], [HI, ...]); None -> None."""
+    if text is None:
+        return None
+    parts = [p for p in text.split(",") if p.strip()]
+    lo, hi = [], []
+    for part in parts:
+        if ":" not in part:
+            raise ModelError(f"--region expects LO:HI per chart coordinate, comma separated, got '{text}'")
+        a, b = part.split(":", 1)
+        try:
+            lo.append(float(a))
+            hi.append(float(b))
+        except ValueError:
+            raise ModelError(f"--region: '{part}' is not LO:HI numbers") from None
+    if len(lo) != ndim:
+        raise ModelError(f"--region needs {ndim} ranges LO:HI, got {len(lo)}")
+    return lo, hi
+
+
+def graph_from_options(model: str, controller: str, terrain: str, settings=None, section=None, chart=None,
+                       chart_ref=None, grid=None, region=None, maps=10, erosion=1, check="cells", scheduler=None,
+                       workers=None, cache=None, strict_entry=True, passive="mapped") -> TransitionGraph:
+    """build_graph from the options of `climb graph` as text: controller and terrain 'NAME=V1,V2,...',
+    chart 'C1,C2' (the coordinates kept), grid 'NxM' (default 30 cells each), region 'LO:HI,...'."""
+    m = load_model(model)
+    section = section_name(m, section)
+    keep = [k.strip() for k in chart.split(",")] if chart else None
+    ch = Chart(m, section, keep=keep, ref=chart_ref)
+    controller, terrain = parse_name_values(controller, "controller"), parse_name_values(terrain, "terrain")
+    valid = m.param_names + [g for g in m.group_names if g not in m.param_names]
+    for what, (name, _vals) in (("controller", controller), ("terrain", terrain)):
+        if name not in valid:
+            raise ModelError(f"unknown {what} parameter '{name}' for model {m.name} (valid: {', '.join(valid)})")
+    shape = parse_grid(grid, ch.ndim) if grid else (30,) * ch.ndim
+    return build_graph(m, section, controller, terrain, settings=settings, grid_shape=shape,
+                       region=parse_region(region, ch.ndim), maps=maps, erosion=erosion, check=check,
+                       scheduler=scheduler, workers=workers, cache=cache, keep=keep, ref=chart_ref,
+                       strict_entry=strict_entry, passive=passive)
+
+
+def plan_from_options(model: str, start: str, goal=None, via=(), graph_file=None, graph_options=None,
+                      terrain_sequence=None, cost="switches", search="dijkstra"):
+    """(graph, Plan, terrain sequence or None) of `climb plan`: the graph read from graph_file or
+    built by graph_from_options(model, **graph_options); nodes as text 'NAME=V,NAME=V'; with a
+    terrain-sequence file the height-aware plan_sequence, else plan (goal needed)."""
+    if graph_file:
+        tg = load_graph(graph_file)
+        if tg.model.name != model:
+            raise ModelError(f"graph file {graph_file} is a graph of {tg.model.name}, not {model}")
+    else:
+        if terrain_sequence:
+            load_terrain(terrain_sequence)     # a bad file fails before any basin is computed
+        tg = graph_from_options(model, **(graph_options or {}))
+    start = parse_node(tg, start)
+    via = [parse_node(tg, v) for v in via or ()]
+    goal = parse_node(tg, goal) if goal else None
+    if terrain_sequence:
+        seq = load_terrain(terrain_sequence, parameter=tg.terrain)
+        return tg, plan_sequence(tg, seq, start, goal, via, cost=cost), seq
+    if goal is None:
+        raise ModelError("a plan without a terrain sequence needs a goal node")
+    return tg, plan(tg, start, goal, via, cost=cost, method=search), None
