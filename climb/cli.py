@@ -329,56 +329,22 @@ def cmd_fixed_point(args):
 def cmd_simulate(args):
     if args.model == "dtar":
         return _simulate_dtar(args)
-    import numpy as np
-    from climb.planner.sim.poincare import Section, poincare_map
     from climb.planner.figures.trajectory import plot_trajectory
+    from climb.planner.sim.simulate import simulate_leaps
     m, p, controls = _model_and_params(args)
-    section = Section(m, _default_section(m, args.section))
     guesses = _guesses(args)
-    if guesses:
-        s0 = np.array(guesses[0], dtype=float)
-    else:
-        from climb.planner.sim.poincare import default_guesses
-        starts = default_guesses(m, section, p)
-        if not starts:
-            raise CliError(f"no point of the {section.name} section's search box completes a single map of "
-                           f"{m.name} at these parameters; give a starting point with --guess", code=3)
-        s0 = np.array(starts[0], dtype=float)
-    if len(s0) != len(section.state_names):
-        raise CliError(f"--guess needs {len(section.state_names)} values ({', '.join(section.state_names)})")
-    changes = None
-    if args.step is not None:
-        if "dy" not in m.param_names:
-            raise CliError(f"model {m.name} has no ground step parameter dy")
-        changes = [(args.step_leap, {"dy": args.step})]
-    res = poincare_map(m, section, s0, p, leaps=args.leaps, controls=controls, record=True, friction=args.friction,
-                       strict_entry=not args.thesis_contact, changes=changes)
-    tr = res.trajectory
-    crossings = [e for e in tr.events if e.guard == section.guard]
-    pts = [[float(v) for v in section.from_state(e.x_plus, e.p).full().ravel()] for e in crossings]
-    out = {"model": m.name, "section": section.name, "state_names": section.state_names,
-           "start": [float(v) for v in s0], "leaps_requested": args.leaps, "leaps_completed": len(crossings),
-           "outcome": tr.outcome, "message": tr.message,
-           "events": [{"t": float(e.t), "guard": e.guard, "phase": e.phase, "next": e.next_phase} for e in tr.events],
-           "section_points": pts, "t_end": float(tr.t_end),
-           "trajectory": [{"phase": seg.phase, "state_names": m.phase_state(seg.phase),
-                           "t": [float(v) for v in seg.t], "x": [[float(v) for v in row] for row in seg.x]}
-                          for seg in tr.segments]}
-    if args.friction is None:
-        # the section points' accuracy: an independent error-controlled re-integration
-        from climb.planner.sim.accuracy import verify_simulation
-        out["accuracy"] = verify_simulation(m, section, s0, p, pts, tr.outcome, args.leaps, controls=controls,
-                                            changes=changes, strict_entry=not args.thesis_contact,
-                                            rtol=args.rtol, atol=args.atol)
-    else:
-        out["accuracy"] = {"method": "not verified: friction-cone events are not part of the reference integration"}
+    out, tr, section = simulate_leaps(m, _default_section(m, args.section), p, args.leaps,
+                                      start=guesses[0] if guesses else None, controls=controls,
+                                      friction=args.friction, step=args.step, step_leap=args.step_leap,
+                                      strict_entry=not args.thesis_contact, rtol=args.rtol, atol=args.atol)
+    pts = out["section_points"]
     if args.plot:
         plot_trajectory(m, tr, args.plot, section=section.guard)
         out["plot"] = args.plot
     if args.json:
         _emit_json(out)
     else:
-        print(f"{m.desc['title']}: {len(crossings)} of {args.leaps} leaps, outcome {tr.outcome}"
+        print(f"{m.desc['title']}: {out['leaps_completed']} of {args.leaps} leaps, outcome {tr.outcome}"
               + (f" ({tr.message})" if tr.message else ""))
         for i, pt in enumerate(pts[-5:]):
             print("  " + ", ".join(f"{n}={v:.6g}" for n, v in zip(section.state_names, pt)))
@@ -397,14 +363,8 @@ def cmd_simulate(args):
 
 
 def _dtar_params(args):
-    from climb.modelgen import dtar
-    from climb.planner.sim.model import parse_value
-    out = {}
-    for k, v in _settings(args.set).items():
-        if k not in dtar.PARAMETERS:
-            raise CliError(f"unknown parameter '{k}' for model dtar (valid: {', '.join(dtar.PARAMETERS)})")
-        out[k] = parse_value(k, v)
-    return out
+    from climb.planner.dtar.params import parse_params
+    return parse_params(_settings(args.set))
 
 
 def cmd_dtar(args):
@@ -521,52 +481,23 @@ def cmd_bench(args):
 
 # -- nonlinear analysis (issue 10): continue, sweep, reproduce ------------------------------
 def cmd_continue(args):
-    from climb.planner.analysis.continuation import branches_to_dict, continue_branch, model_problem
-    from climb.planner.sim.poincare import NoOrbit
-    from climb.planner.sim.progress import Progress
-    m, p, controls = _model_and_params(args)
-    section = _default_section(m, args.section)
-    lo, hi = sorted(_range(args.range, "--range"))
-    v0 = _param_value(m, p, args.param)
-    if not lo <= v0 <= hi:
-        v0 = lo if abs(v0 - lo) <= abs(v0 - hi) else hi
-        p = m.with_params({args.param: v0}, base=p)
-        print(f"starting at {args.param} = {v0:g} (the range's nearer end)", file=sys.stderr)
-    if controls and args.period % 2:
-        raise CliError("alternating _L/_R controls need an even --period")
+    from climb.planner.analysis.bifurcation import continuation_diagram
+    from climb.planner.sim.model import parse_value
     if args.param2 and not args.range2:
         raise CliError("--param2 needs --range2 C:D")
     if args.range2 and not args.param2:
         raise CliError("--range2 needs --param2 NAME")
-    if args.param2:
-        _param_value(m, p, args.param2)
-        lo2, hi2 = sorted(_range(args.range2, "--range2"))
-    from climb.planner.sim.model import parse_value
-    at_values = [parse_value('--at', v) for v in (args.at or [])]
-    try:
-        pb, z0, lam0 = model_problem(m, section, p, args.param, period=args.period, guesses=_guesses(args),
-                                     controls=controls, strict_entry=not args.thesis_contact)
-        with Progress(0, f"continuing in {args.param}") as bar:
-            branches, bifs = continue_branch(pb, z0, lam0, lo, hi, switch=not (args.no_switch or args.param2),
-                                             progress=bar)
-        d = branches_to_dict(m.name, args.param, branches, bifs, state_names=pb.section.state_names)
-        if args.param2:
-            from climb.planner.analysis.bifurcation import continue_curve, crossing, curve_to_dict
-            located = [b for b in bifs if b.type in ("period_doubling", "fold") and b.period == args.period]
-            if not located:
-                raise CliError(f"no period doubling or fold of the period-{args.period} branch in "
-                               f"{args.param} [{lo:g}, {hi:g}] to continue in {args.param2}", code=3)
-            d["curves"] = []
-            for b in located:
-                with Progress(0, f"continuing the {b.type.replace('_', ' ')} in {args.param2}") as bar:
-                    curve, cont = continue_curve(pb, b, args.param2, lo2, hi2, progress=bar)
-                cross = []
-                for v in at_values:
-                    c = crossing(curve, cont, v)
-                    cross.append({args.param: v, args.param2: None if c is None else c[0]})
-                d["curves"].append(curve_to_dict(curve, cross))
-    except NoOrbit as exc:
-        raise CliError(str(exc), code=3, payload={"error": str(exc)} if args.json else None) from None
+    m, p, controls = _model_and_params(args)
+    if controls and args.period % 2:
+        raise CliError("alternating _L/_R controls need an even --period")
+    section = _default_section(m, args.section)
+    lo, hi = sorted(_range(args.range, "--range"))
+    interval2 = _range(args.range2, "--range2") if args.range2 else None
+    at_values = [parse_value("--at", v) for v in (args.at or [])]
+    d = continuation_diagram(m, section, p, args.param, (lo, hi), period=args.period, guesses=_guesses(args),
+                             controls=controls, strict_entry=not args.thesis_contact, switch=not args.no_switch,
+                             param2=args.param2, interval2=interval2, at=at_values,
+                             log=lambda msg: print(msg, file=sys.stderr))
     if args.plot:
         from climb.planner.figures.analysis import plot_branches
         plot_branches(d, args.plot)
@@ -597,37 +528,18 @@ def cmd_continue(args):
             print(f"    {lam} = {x[lam]:g}: {where}")
 
 def cmd_sweep(args):
-    import numpy as np
-
-    from climb.planner.sim.progress import Progress
-    from climb.planner.analysis.sweep import initial_conditions, orbit_diagram, sweep_to_dict
+    from climb.planner.analysis.sweep import sweep_diagram
     m, p, controls = _model_and_params(args)
     if controls:
         raise CliError("sweep does not take per-leg _L/_R controls yet")
     section = _default_section(m, args.section)
-    _param_value(m, p, args.param)
-    a, b, step = _range(args.range, "--range", step=True)
+    interval = _range(args.range, "--range", step=True)
     if args.discard >= args.leaps:
         raise CliError(f"--discard ({args.discard}) must be less than --leaps ({args.leaps})")
-    lo, hi = min(a, b), max(a, b)
-    values = np.arange(lo, hi + step * 1e-9, step)
-    if len(values) > 100000:
-        raise CliError(f"--range gives {len(values)} values; use a larger STEP")
-    from climb.planner.sim.poincare import Section
-    sec = Section(m, section)
-    guesses = _guesses(args) or []
-    for g in guesses:
-        if len(g) != len(sec.state_names):
-            raise CliError(f"a guess needs {len(sec.state_names)} values ({', '.join(sec.state_names)}), got {len(g)}")
-    n_box = max(args.ics - len(guesses), 0)
-    ics = np.array(guesses, dtype=float).reshape(-1, len(sec.state_names))
-    if n_box:
-        ics = np.vstack([ics, initial_conditions(m, sec, p, n_box)])
-    with Progress(args.leaps, f"sweeping {args.param}") as bar:
-        pts, engine = orbit_diagram(m, sec, p, args.param, values, ics=ics, leaps=args.leaps, discard=args.discard,
-                                    lyapunov_leaps=args.lyapunov_leaps, strict_entry=not args.thesis_contact,
-                                    progress=bar)
-    d = sweep_to_dict(m.name, args.param, pts, engine=engine, state_names=sec.state_names)
+    d, n_ics = sweep_diagram(m, section, p, args.param, interval, ics=args.ics, guesses=_guesses(args),
+                             leaps=args.leaps, discard=args.discard, lyapunov_leaps=args.lyapunov_leaps,
+                             strict_entry=not args.thesis_contact)
+    engine = d.get("engine")
     if args.plot:
         from climb.planner.figures.analysis import plot_sweep
         plot_sweep(d, args.plot)
@@ -635,7 +547,7 @@ def cmd_sweep(args):
     if args.json:
         _emit_json(d)
         return
-    print(f"{m.desc['title']}: orbit diagram in {args.param}, {len(ics)} initial conditions, "
+    print(f"{m.desc['title']}: orbit diagram in {args.param}, {n_ics} initial conditions, "
           f"{args.leaps} leaps ({args.discard} discarded), engine {engine}")
     for q in d["points"]:
         parts = []

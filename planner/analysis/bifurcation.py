@@ -18,9 +18,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from .continuation import BranchPoint, Continuation, _multipliers, test_functions
-from ..sim.model import ModelError
+from .continuation import (BranchPoint, Continuation, _multipliers, branches_to_dict, continue_branch,
+                           model_problem, test_functions)
+from ..sim.model import ModelError, param_value
 from ..sim.poincare import NoOrbit
+from ..sim.progress import Progress
 
 _TEST_INDEX = {"period_doubling": 0, "fold": 1}
 
@@ -164,3 +166,43 @@ def curve_to_dict(curve: Curve, crossings=None):
                         "multipliers": [[float(m.real), float(m.imag)] for m in q.multipliers]}
                        for q in curve.points],
             "crossings": crossings or []}
+
+
+def continuation_diagram(model, section: str, p, param: str, interval, period=1, guesses=None, controls=None,
+                         strict_entry=True, switch=True, param2=None, interval2=None, at=(), log=None) -> dict:
+    """`climb continue`: the period-`period` branch in `param` over `interval` (A, B) with its
+    bifurcations (the period-2k branches followed unless switch is False or param2 is given),
+    then, with param2, the curve of every located doubling and fold in (param, param2) over
+    interval2, crossed at param = each value of `at`. Starts at the model's value of `param`,
+    or at the interval's nearer end (said through `log`). The dict of branches_to_dict, plus
+    "curves" with param2."""
+    lo, hi = sorted(interval)
+    v0 = param_value(model, p, param)
+    if not lo <= v0 <= hi:
+        v0 = lo if abs(v0 - lo) <= abs(v0 - hi) else hi
+        p = model.with_params({param: v0}, base=p)
+        if log:
+            log(f"starting at {param} = {v0:g} (the range's nearer end)")
+    if param2:
+        param_value(model, p, param2)
+        lo2, hi2 = sorted(interval2)
+    pb, z0, lam0 = model_problem(model, section, p, param, period=period, guesses=guesses, controls=controls,
+                                 strict_entry=strict_entry)
+    with Progress(0, f"continuing in {param}") as bar:
+        branches, bifs = continue_branch(pb, z0, lam0, lo, hi, switch=switch and not param2, progress=bar)
+    d = branches_to_dict(model.name, param, branches, bifs, state_names=pb.section.state_names)
+    if param2:
+        located = [b for b in bifs if b.type in ("period_doubling", "fold") and b.period == period]
+        if not located:
+            raise NoOrbit(f"no period doubling or fold of the period-{period} branch in "
+                          f"{param} [{lo:g}, {hi:g}] to continue in {param2}")
+        d["curves"] = []
+        for b in located:
+            with Progress(0, f"continuing the {b.type.replace('_', ' ')} in {param2}") as bar:
+                curve, cont = continue_curve(pb, b, param2, lo2, hi2, progress=bar)
+            cross = []
+            for v in at:
+                c = crossing(curve, cont, v)
+                cross.append({param: v, param2: None if c is None else c[0]})
+            d["curves"].append(curve_to_dict(curve, cross))
+    return d

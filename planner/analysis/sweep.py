@@ -17,8 +17,9 @@ import numpy as np
 from ..sim.batch import batch_map
 from ..sim.hybrid import Simulator
 from .lyapunov import lyapunov_spectrum, section_step
-from ..sim.model import ModelError
+from ..sim.model import ModelError, param_value
 from ..sim.poincare import Section, _height, poincare_map
+from ..sim.progress import Progress
 
 
 @dataclass
@@ -225,3 +226,29 @@ def sweep_to_dict(model_name, parameter, points, engine=None, state_names=None):
                                    for a in q.attractors],
                     "lost": q.lost} for q in points],
     }
+
+
+def sweep_diagram(model, section: str, p, name: str, interval, ics=20, guesses=None, leaps=300, discard=200,
+                  lyapunov_leaps=100, strict_entry=True):
+    """`climb sweep`: (the dict of sweep_to_dict, number of initial conditions) of the orbit diagram
+    in `name` over interval (A, B, STEP), from the guesses and a Sobol sample of the section's
+    search box (`ics` in all, at least the guesses)."""
+    param_value(model, p, name)
+    a, b, step = interval
+    values = np.arange(min(a, b), max(a, b) + step * 1e-9, step)
+    if len(values) > 100000:
+        raise ModelError(f"--range gives {len(values)} values; use a larger STEP")
+    sec = Section(model, section)
+    guesses = guesses or []
+    for g in guesses:
+        if len(g) != len(sec.state_names):
+            raise ModelError(f"a guess needs {len(sec.state_names)} values ({', '.join(sec.state_names)}), "
+                             f"got {len(g)}")
+    n_box = max(ics - len(guesses), 0)
+    starts = np.array(guesses, dtype=float).reshape(-1, len(sec.state_names))
+    if n_box:
+        starts = np.vstack([starts, initial_conditions(model, sec, p, n_box)])
+    with Progress(leaps, f"sweeping {name}") as bar:
+        pts, engine = orbit_diagram(model, sec, p, name, values, ics=starts, leaps=leaps, discard=discard,
+                                    lyapunov_leaps=lyapunov_leaps, strict_entry=strict_entry, progress=bar)
+    return sweep_to_dict(model.name, name, pts, engine=engine, state_names=sec.state_names), len(starts)

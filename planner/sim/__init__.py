@@ -3,7 +3,8 @@
 Holds model loading and parameters (`model`), the fixed-step and error-controlled phase flows
 (`integrate`), the hybrid simulator with located events and resets (`hybrid`), the compiled C
 engine's loader (`engine`), batches of section maps (`batch`), Poincare maps, shooting and
-monodromy (`poincare`), independent accuracy checks (`accuracy`) and the progress bar
+monodromy (`poincare`), independent accuracy checks (`accuracy`), a verified run of N leaps
+(`simulate`) and the progress bar
 (`progress`). It reads generated/ only and imports nothing else of planner: every other layer
 builds on it.
 """
