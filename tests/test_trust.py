@@ -326,7 +326,7 @@ def test_json_is_byte_identical_across_runs_and_thread_counts():
 
 # -- docs/errors.md -------------------------------------------------------------------------------
 def test_errors_doc_is_current_and_complete(tmp_path):
-    from climb.cli import EXIT_CODES
+    from climb.cli.errors import EXIT_CODES
     from climb.errors_doc import render
     text = render()
     assert (ROOT / "docs" / "errors.md").read_text() == text, "docs/errors.md is stale: python -m climb.errors_doc"
