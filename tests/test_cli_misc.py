@@ -136,6 +136,29 @@ def test_usage_errors_are_one_line(args, want):
     assert len(lines) == 1 and lines[0].startswith("climb: error:") and want in lines[0], err
 
 
+def test_usage_errors_have_one_prefix_and_point_at_the_commands_help():
+    """One `climb: error:` and argparse's own message after it (not `climb: error: climb: ...`),
+    exit 2, nothing on stdout; an option a command does not have points at that command's help."""
+    from conftest import run_cli_cases
+    res = run_cli_cases({
+        "unknown_option": ["fixed-point", "dsac", "--bogus"],
+        "unknown_option_json": ["params", "dsac", "--json", "--bogus", "x"],
+        "unknown_top_option": ["--bogus", "models"],
+        "bad_value": ["simulate", "dsac", "--leaps", "0"],
+        "no_command": [],
+    })
+    want = {
+        "unknown_option": "climb: error: unrecognized arguments: --bogus (see climb fixed-point --help)",
+        "unknown_option_json": "climb: error: unrecognized arguments: --bogus x (see climb params --help)",
+        "unknown_top_option": "climb: error: unrecognized arguments: --bogus (see climb models --help)",
+        "bad_value": "climb: error: argument --leaps: must be at least 1, got 0 (see climb simulate --help)",
+        "no_command": "climb: error: the following arguments are required: command (see climb --help)",
+    }
+    for key, line in want.items():
+        rc, out, err = res[key]
+        assert (rc, out, err) == (2, "", line + "\n"), (key, rc, out, err)
+
+
 def test_simulate_without_a_start_that_completes_a_map_is_one_line():
     """A wall gap no leap can cross (d = 1e9 m): the search box has no start, exit 3, one line."""
     rc, out, err = climb("simulate", "parkourbot", "--leaps", "2", "--set", "d=1e9")

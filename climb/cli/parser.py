@@ -1,5 +1,5 @@
 """The whole `climb` parser: every command, its options (the shared ones from .options) and
-the function that runs it."""
+the function that runs it. Usage errors are one line: `climb: error: MESSAGE (see PROG --help)`."""
 from __future__ import annotations
 
 import argparse
@@ -12,17 +12,31 @@ from .options import (add_graph_options, add_json, add_leaps, add_orbit_options,
 
 
 class _Parser(argparse.ArgumentParser):
-    """Usage errors are one line too (argparse would print the whole usage first)."""
+    """Usage errors are one line too (argparse would print the whole usage first), with one
+    prefix, and point at the help of the command they are about."""
+
+    def parse_args(self, args=None, namespace=None):
+        ns, extras = self.parse_known_args(args, namespace)
+        if extras:
+            # argparse collects a command's unknown options here, in the top-level parser
+            commands = getattr(self, "commands", None)
+            command = commands.choices.get(getattr(ns, "command", None)) if commands else None
+            self._fail(f"unrecognized arguments: {' '.join(extras)}", command.prog if command else self.prog)
+        return ns
 
     def error(self, message):
-        sys.stderr.write(f"climb: error: {self.prog.split()[-1]}: {one_line(message)} (see {self.prog} --help)\n")
+        self._fail(message, self.prog)
+
+    @staticmethod
+    def _fail(message, prog):
+        sys.stderr.write(f"climb: error: {one_line(message)} (see {prog} --help)\n")
         sys.exit(EXIT_BAD_INPUT)
 
 
 def build_parser():
     ap = _Parser(prog="climb", description="Dynamics toolchain for dynamic climbing robots.")
     ap.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    sub = ap.add_subparsers(dest="command", required=True)
+    sub = ap.commands = ap.add_subparsers(dest="command", required=True)
 
     # -- models, their derivation and parameters (climb.modelgen) --
     s = sub.add_parser("models", help="list the models and their specs")
