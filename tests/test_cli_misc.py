@@ -159,6 +159,24 @@ def test_usage_errors_have_one_prefix_and_point_at_the_commands_help():
         assert (rc, out, err) == (2, "", line + "\n"), (key, rc, out, err)
 
 
+def test_malformed_option_text_with_json_is_one_error_object():
+    """--set, --range, --section and --guess text is parsed by planner.sim.model: with --json the
+    refusal is one {"error": ...} object on stdout, the same message as the one line on stderr."""
+    from conftest import run_cli_cases
+    res = run_cli_cases({
+        "set": ["params", "dsac", "--set", "I1", "--json"],
+        "range": ["continue", "dsac", "--param", "omega", "--range", "8:x", "--json"],
+        "section": ["fixed-point", "dsac", "--section", "nope", "--json"],
+        "guess": ["simulate", "dsac", "--guess", "1,2", "--json"],
+    })
+    needles = {"set": "--set expects NAME=VALUE, got 'I1'", "range": "--range expects A:B with numbers",
+               "section": "no section 'nope' (valid: release, phase)", "guess": "--guess needs 3 values"}
+    for key, needle in needles.items():
+        rc, out, err = res[key]
+        assert rc == 2 and needle in err, (key, rc, err)
+        assert json.loads(out) == {"error": err.strip()[len("climb: error: "):]}, (key, out)
+
+
 def test_simulate_without_a_start_that_completes_a_map_is_one_line():
     """A wall gap no leap can cross (d = 1e9 m): the search box has no start, exit 3, one line."""
     rc, out, err = climb("simulate", "parkourbot", "--leaps", "2", "--set", "d=1e9")
