@@ -136,6 +136,47 @@ def test_usage_errors_are_one_line(args, want):
     assert len(lines) == 1 and lines[0].startswith("climb: error:") and want in lines[0], err
 
 
+def test_usage_errors_have_one_prefix_and_point_at_the_commands_help():
+    """One `climb: error:` and argparse's own message after it (not `climb: error: climb: ...`),
+    exit 2, nothing on stdout; an option a command does not have points at that command's help."""
+    from conftest import run_cli_cases
+    res = run_cli_cases({
+        "unknown_option": ["fixed-point", "dsac", "--bogus"],
+        "unknown_option_json": ["params", "dsac", "--json", "--bogus", "x"],
+        "unknown_top_option": ["--bogus", "models"],
+        "bad_value": ["simulate", "dsac", "--leaps", "0"],
+        "no_command": [],
+    })
+    want = {
+        "unknown_option": "climb: error: unrecognized arguments: --bogus (see climb fixed-point --help)",
+        "unknown_option_json": "climb: error: unrecognized arguments: --bogus x (see climb params --help)",
+        "unknown_top_option": "climb: error: unrecognized arguments: --bogus (see climb models --help)",
+        "bad_value": "climb: error: argument --leaps: must be at least 1, got 0 (see climb simulate --help)",
+        "no_command": "climb: error: the following arguments are required: command (see climb --help)",
+    }
+    for key, line in want.items():
+        rc, out, err = res[key]
+        assert (rc, out, err) == (2, "", line + "\n"), (key, rc, out, err)
+
+
+def test_malformed_option_text_with_json_is_one_error_object():
+    """--set, --range, --section and --guess text is parsed by planner.sim.model: with --json the
+    refusal is one {"error": ...} object on stdout, the same message as the one line on stderr."""
+    from conftest import run_cli_cases
+    res = run_cli_cases({
+        "set": ["params", "dsac", "--set", "I1", "--json"],
+        "range": ["continue", "dsac", "--param", "omega", "--range", "8:x", "--json"],
+        "section": ["fixed-point", "dsac", "--section", "nope", "--json"],
+        "guess": ["simulate", "dsac", "--guess", "1,2", "--json"],
+    })
+    needles = {"set": "--set expects NAME=VALUE, got 'I1'", "range": "--range expects A:B with numbers",
+               "section": "no section 'nope' (valid: release, phase)", "guess": "--guess needs 3 values"}
+    for key, needle in needles.items():
+        rc, out, err = res[key]
+        assert rc == 2 and needle in err, (key, rc, err)
+        assert json.loads(out) == {"error": err.strip()[len("climb: error: "):]}, (key, out)
+
+
 def test_simulate_without_a_start_that_completes_a_map_is_one_line():
     """A wall gap no leap can cross (d = 1e9 m): the search box has no start, exit 3, one line."""
     rc, out, err = climb("simulate", "parkourbot", "--leaps", "2", "--set", "d=1e9")
