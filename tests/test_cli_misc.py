@@ -41,6 +41,20 @@ def climb(*args):
     return r.returncode, r.stdout, r.stderr
 
 
+def test_derive_of_a_built_in_model_honours_out(tmp_path):
+    """`climb derive slip_hopper --out DIR` writes DIR/slip_hopper/, byte-identical to the committed
+    generated/slip_hopper/ (a second derivation of the same spec), and says where."""
+    from pathlib import Path
+    rc, out, err = climb("derive", "slip_hopper", "--out", str(tmp_path))
+    assert rc == 0, err
+    assert f"written under {tmp_path}" in err
+    committed = Path(__file__).resolve().parents[1] / "generated" / "slip_hopper"
+    written = sorted(f.name for f in (tmp_path / "slip_hopper").iterdir())
+    assert written == sorted(f.name for f in committed.iterdir() if f.is_file())
+    for name in written:
+        assert (tmp_path / "slip_hopper" / name).read_bytes() == (committed / name).read_bytes(), name
+
+
 def test_user_spec_derives_and_loads(tmp_path):
     """A spec outside the package derives into --out; its equations are the pendulum's."""
     spec = tmp_path / "pendulum.toml"

@@ -26,18 +26,22 @@ def cmd_models(args):
 def cmd_derive(args):
     if args.model and args.model.endswith(".toml"):
         return _derive_spec_file(args)
-    from climb.modelgen.emit import write_model
+    from pathlib import Path
+
+    from climb.modelgen.emit import GENERATED, write_model
     from climb.modelgen.spec import model_names
     if args.model and args.model not in model_names():
         raise CliError(f"unknown model '{args.model}' (available: {', '.join(model_names())})")
     names = model_names() if args.all or not args.model else [args.model]
     verb = "stale" if args.check else "written"
+    out_root = Path(args.out) if args.out else GENERATED
+    where = f" under {out_root}" if args.out else ""
     stale_all = {}
     t0 = time.perf_counter()
     for name in names:
         t = time.perf_counter()
-        stale_all[name] = write_model(name, check=args.check)
-        log(f"{name}: {len(stale_all[name])} file(s) {verb} ({time.perf_counter() - t:.1f} s)")
+        stale_all[name] = write_model(name, out_root, check=args.check)
+        log(f"{name}: {len(stale_all[name])} file(s) {verb}{where} ({time.perf_counter() - t:.1f} s)")
     if args.json:
         emit_json({"check": args.check, "stale": stale_all, "seconds": round(time.perf_counter() - t0, 2)})
     if args.check and any(stale_all.values()):

@@ -47,7 +47,7 @@ def build_parser():
     s.add_argument("model", nargs="?", help="a built-in model name, or a spec file (.toml)")
     s.add_argument("--all", action="store_true")
     s.add_argument("--check", action="store_true", help="exit 1 if generated/ is not what the specs give")
-    s.add_argument("--out", metavar="DIR", help="output root for a spec given as a file (default generated/)")
+    s.add_argument("--out", metavar="DIR", help="output root: DIR/<model>/ (default generated/), for a built-in model or a spec file")
     add_json(s)
     s.set_defaults(func=models.cmd_derive)
 
