@@ -16,8 +16,8 @@ from pathlib import Path
 ERRORS_PATH = Path(__file__).resolve().parent.parent / "docs" / "errors.md"
 
 MODULES = ("climb.modelgen.safe_expr", "climb.modelgen.units", "climb.modelgen.nondim", "climb.modelgen.spec",
-           "climb.modelgen.audit", "climb.planner.sim.model", "climb.planner.sim.poincare", "climb.planner.sim.accuracy",
-           "climb.cli")
+           "climb.modelgen.audit.printed", "climb.planner.sim.model", "climb.planner.sim.poincare",
+           "climb.planner.sim.accuracy", "climb.cli")
 
 
 def _first_line(doc):
