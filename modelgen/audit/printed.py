@@ -133,7 +133,7 @@ def _expression_fields(doc):
             yield f"items[{i}].table.formula", t["formula"]
 
 
-# functions only the numeric matrix items use (evaluated by Auditor._run_numeric)
+# functions only the numeric matrix items use (evaluated by Auditor._run_numeric, equations.py)
 _NUMERIC_ONLY = {"inv": (None, (1,)), "transpose": (None, (1,))}
 
 
