@@ -161,3 +161,15 @@ def test_importing_all_of_planner_loads_no_sympy():
             "print('sympy' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_no_source_file_is_over_600_lines():
+    """Rooms a newcomer can read: every Python file of the packages, the tests and the
+    benchmarks stays under 600 lines (the C templates are exempt)."""
+    long = []
+    for folder in ("modelgen", "planner", "climb", "tests", "benchmarks"):
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            n = len(path.read_text().splitlines())
+            if n > 600:
+                long.append(f"{path.relative_to(ROOT)}: {n} lines")
+    assert long == []
