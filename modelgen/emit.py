@@ -14,6 +14,7 @@ import jinja2
 import sympy as sp
 
 from . import mechanics, nondim
+from .drawing import build_drawing, check_mirrors
 from .periodic import check_periodic_coordinates
 from .functions import Builder
 from .mechanics import S
@@ -191,11 +192,15 @@ def mark_unused_parameters(code: str) -> str:
 def render_model(spec: Spec) -> dict:
     """All files of generated/<model>/ as {relative path: bytes}."""
     phases, resets, nd, nd_phases, builder, section_phase = derive_model(spec)
+    drawing = build_drawing(builder)
     p0 = [p.default for p in spec.parameters]
     gvals = [float(v) for v in builder.functions["params_to_groups"](p0).full().ravel()]
     files = {}
     desc = _description(spec, phases, nd, builder, section_phase, gvals)
+    if drawing is not None:
+        desc["drawing"] = drawing
     check_periodic_coordinates(spec, builder.functions, desc)
+    check_mirrors(spec)
     files["model.json"] = (json.dumps(desc, indent=1, sort_keys=True) + "\n").encode()
     files["equations.md"] = _equations_md(spec, phases, resets, nd, nd_phases, gvals).encode()
 

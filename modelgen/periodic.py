@@ -37,7 +37,8 @@ def _functions_of_phase(desc, functions, phase):
     target phase's state) and the extractions of its sections."""
     periodic = {c["name"] for c in desc["coordinates"] if c.get("period")}
     out = []
-    for f in sorted(functions):
+    # the drawn points last: a failure names the dynamics' own function first
+    for f in sorted(functions, key=lambda name: (name.endswith("_drawing"), name)):
         if not (f.startswith(phase + "_") and functions[f].n_in() == 2 and functions[f].name_in(0) == "x"):
             continue
         if f == f"{phase}_base":          # the base coordinates themselves (then their rates)

@@ -193,6 +193,8 @@ class Spec:
     scales: dict
     groups: list
     raw: dict
+    drawing: object = None     # modelgen.drawing.Drawing of the [drawing] section, or None
+
 
     @property
     def param_names(self):

@@ -17,6 +17,7 @@ except ModuleNotFoundError:  # Python 3.10
 import sympy as sp
 
 from . import units as U
+from .drawing import read_drawing
 from .safe_expr import ExpressionError, parse_expression
 from .spec import (_FUNCTIONS, UNBOUNDED, Body, Contact, Coordinate, Flip, Group, Guard, Parameter, Phase, Reset,
                    Section, Spec, SpecError, in_range, parse_range)
@@ -136,7 +137,7 @@ def _d(t):
 
 _KNOWN_TOP = {"model", "parameters", "coordinates", "clock", "prescribed", "gravity", "bodies",
               "springs", "dampers", "forces", "contacts", "phases", "guards", "resets", "flips",
-              "sections", "scales", "groups", "energy", "references"}
+              "sections", "scales", "groups", "energy", "references", "drawing"}
 
 
 def read_spec(path) -> Spec:
@@ -484,12 +485,17 @@ def _read_spec(path, data, raw, r) -> Spec:
         r.fail("groups", f"{len(params)} parameters in 3 base units give {expected} independent groups "
                f"(Buckingham pi), the spec declares {len(groups)}")
 
+    # what pictures of the mechanism show (modelgen.drawing): read last, it may name everything above
+    drawing = read_drawing(r, raw.get("drawing"), params=params, coords=coords, clock=clock, prescribed=prescribed,
+                           bodies=bodies, contacts=contacts, phases=phases, flips=flips, scales=scales)
+
     return Spec(path=path, sha256=hashlib.sha256(data).hexdigest(), name=name,
                 title=model.get("title", name), thesis=model.get("thesis", ""),
                 description=model.get("description", ""), parameters=params, coordinates=coords,
                 clock=clock, prescribed=prescribed, gravity=gravity, bodies=bodies, springs=springs,
                 dampers=dampers, forces=forces, contacts=contacts, phases=phases, guards=guards,
-                resets=resets, flips=flips, sections=sections, scales=scales, groups=groups, raw=raw)
+                resets=resets, flips=flips, sections=sections, scales=scales, groups=groups, raw=raw,
+                drawing=drawing)
 
 
 def _phase_list(r, key, d, phases):

@@ -68,6 +68,9 @@ extern "C" {
 #define casadi_f41 CASADI_PREFIX(f41)
 #define casadi_f42 CASADI_PREFIX(f42)
 #define casadi_f43 CASADI_PREFIX(f43)
+#define casadi_f44 CASADI_PREFIX(f44)
+#define casadi_f45 CASADI_PREFIX(f45)
+#define casadi_f46 CASADI_PREFIX(f46)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
@@ -79,6 +82,7 @@ extern "C" {
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -106,14 +110,14 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {7, 1, 1};
-static const casadi_int casadi_s1[3] = {11, 1, 1};
+static const casadi_int casadi_s0[3] = {11, 1, 1};
+static const casadi_int casadi_s1[3] = {7, 1, 1};
 static const casadi_int casadi_s2[3] = {6, 1, 1};
 static const casadi_int casadi_s3[3] = {3, 1, 1};
-static const casadi_int casadi_s4[3] = {1, 1, 1};
-static const casadi_int casadi_s5[3] = {12, 1, 1};
-static const casadi_int casadi_s6[3] = {3, 3, 1};
-static const casadi_int casadi_s7[3] = {8, 1, 1};
+static const casadi_int casadi_s4[3] = {8, 1, 1};
+static const casadi_int casadi_s5[3] = {1, 1, 1};
+static const casadi_int casadi_s6[3] = {12, 1, 1};
+static const casadi_int casadi_s7[3] = {3, 3, 1};
 static const casadi_int casadi_s8[11] = 
   {1, 7, 0, 1, 1, 1, 1, 1,
   1, 1, 0};
@@ -132,9 +136,129 @@ static const casadi_int casadi_s12[17] =
   6, 7, 0, 1, 2, 3, 4, 5,
   6};
 static const casadi_int casadi_s13[3] = {2, 1, 1};
+static const casadi_int casadi_s14[3] = {10, 1, 1};
+
+/* dsac_drawing_geometry:(p[11])->(geometry[7]) */
+static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[0]? arg[0][7] : 0;
+  a1=(-a0);
+  if (res[0]!=0) res[0][0]=a1;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=7.0000000000000007e-02;
+  a1=arg[0]? arg[0][2] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=2.0000000000000001e-01;
+  a0=(a0*a1);
+  a2=arg[0]? arg[0][0] : 0;
+  a3=arg[0]? arg[0][1] : 0;
+  a4=(a2+a3);
+  a2=(a2/a4);
+  a2=sqrt(a2);
+  a2=(a0*a2);
+  if (res[0]!=0) res[0][4]=a2;
+  a3=(a3/a4);
+  a3=sqrt(a3);
+  a0=(a0*a3);
+  if (res[0]!=0) res[0][5]=a0;
+  a0=5.9999999999999998e-02;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_drawing_geometry(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_drawing_geometry_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_drawing_geometry_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_drawing_geometry_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_drawing_geometry_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_drawing_geometry_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_drawing_geometry_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_drawing_geometry_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_drawing_geometry_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_drawing_geometry_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_drawing_geometry_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_drawing_geometry_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_drawing_geometry_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "geometry";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_drawing_geometry_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_drawing_geometry_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_drawing_geometry_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_drawing_geometry_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
 
 /* dsac_flight_base:(x[7],p[11])->(base[6]) */
-static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -155,7 +279,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_base_alloc_mem(void) {
@@ -212,8 +336,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_base_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_base_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -242,7 +366,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_base_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* dsac_flight_bias:(x[7],p[11])->(h[3]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -377,7 +501,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_bias_alloc_mem(void) {
@@ -434,8 +558,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_bias_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bias_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -463,8 +587,141 @@ CASADI_SYMBOL_EXPORT int dsac_flight_bias_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
+/* dsac_flight_drawing:(x[7],p[11])->(points[8]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a1;
+  a2=arg[1]? arg[1][2] : 0;
+  a3=arg[0]? arg[0][2] : 0;
+  a4=sin(a3);
+  a5=(a2*a4);
+  a6=(a0+a5);
+  if (res[0]!=0) res[0][2]=a6;
+  a6=cos(a3);
+  a2=(a2*a6);
+  a7=(a1-a2);
+  if (res[0]!=0) res[0][3]=a7;
+  a7=arg[1]? arg[1][3] : 0;
+  a4=(a7*a4);
+  a4=(a0+a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a7=(a7*a6);
+  a7=(a1-a7);
+  if (res[0]!=0) res[0][5]=a7;
+  a7=arg[1]? arg[1][4] : 0;
+  a6=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a6=(a6*a4);
+  a3=(a3+a6);
+  a6=sin(a3);
+  a6=(a7*a6);
+  a0=(a0-a6);
+  a0=(a0+a5);
+  if (res[0]!=0) res[0][6]=a0;
+  a3=cos(a3);
+  a7=(a7*a3);
+  a1=(a1+a7);
+  a1=(a1-a2);
+  if (res[0]!=0) res[0][7]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_drawing_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_drawing_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_drawing_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_drawing_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_flight_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "points";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* dsac_flight_energy:(x[7],p[11])->(E) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -624,7 +881,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_energy_alloc_mem(void) {
@@ -681,15 +938,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_energy_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_energy_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_energy_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -711,7 +968,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_energy_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dsac_flight_kinematics:(x[7],p[11])->(bodies[12]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -787,7 +1044,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_kinematics_alloc_mem(void) {
@@ -844,15 +1101,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_kinematics_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_kinematics_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -874,7 +1131,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_kinematics_work_bytes(casadi_int *sz_arg, c
 }
 
 /* dsac_flight_mass_matrix:(x[7],p[11])->(M[3x3]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -942,7 +1199,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_mass_matrix_alloc_mem(void) {
@@ -999,15 +1256,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_mass_matrix_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_mass_matrix_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1029,7 +1286,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_mass_matrix_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_flight_max_duration:(p[11])->(T_max) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1042,7 +1299,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_max_duration_alloc_mem(void) {
@@ -1098,14 +1355,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_max_duration_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_max_duration_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_max_duration_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1127,7 +1384,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_max_duration_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_flight_motor:(x[7],p[11])->(torque,power) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1348,7 +1605,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_motor_alloc_mem(void) {
@@ -1406,16 +1663,16 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_motor_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_motor_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_motor_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s4;
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -1437,7 +1694,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_motor_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dsac_flight_rhs:(x[7],p[11])->(xdot[7]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1641,7 +1898,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_rhs_alloc_mem(void) {
@@ -1698,15 +1955,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -1728,7 +1985,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_rhs_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* dsac_flight_rhs_nd:(xhat[7],groups[8])->(xhat_dot[7]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1964,7 +2221,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_rhs_nd_alloc_mem(void) {
@@ -2021,15 +2278,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_rhs_nd_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 0: return casadi_s1;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -2051,7 +2308,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_rhs_nd_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dsac_flight_state_scale:(p[11])->(scale[7]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2071,7 +2328,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_state_scale_alloc_mem(void) {
@@ -2127,14 +2384,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_state_scale_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_state_scale_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_state_scale_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -2156,7 +2413,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_state_scale_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_groups_to_params:(groups[8],p[11])->(p_new[11]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2203,7 +2460,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_groups_to_params(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_groups_to_params_alloc_mem(void) {
@@ -2260,15 +2517,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_groups_to_params_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_groups_to_params_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_groups_to_params_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
@@ -2290,7 +2547,7 @@ CASADI_SYMBOL_EXPORT int dsac_groups_to_params_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dsac_guard_fall_back:(x[7],p[11])->(g) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2304,7 +2561,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_alloc_mem(void) {
@@ -2361,15 +2618,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_fall_back_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -2391,7 +2648,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* dsac_guard_fall_back_jac:(x[7],p[11])->(dg_dx[1x7,1nz]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2403,7 +2660,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac_alloc_mem(void) {
@@ -2460,8 +2717,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_fall_back_jac_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -2490,7 +2747,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_guard_impact:(x[7],p[11])->(g) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2503,7 +2760,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_alloc_mem(void) {
@@ -2560,15 +2817,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -2590,7 +2847,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dsac_guard_impact_jac:(x[7],p[11])->(dg_dx[1x7,1nz]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2602,7 +2859,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac_alloc_mem(void) {
@@ -2659,8 +2916,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_jac_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -2689,7 +2946,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dsac_guard_motor_phase:(x[7],p[11])->(g) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2701,7 +2958,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_alloc_mem(void) {
@@ -2758,15 +3015,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_motor_phase_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -2788,7 +3045,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_work_bytes(casadi_int *sz_arg, c
 }
 
 /* dsac_guard_motor_phase_jac:(x[7],p[11])->(dg_dx[1x7,1nz]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2800,7 +3057,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac_alloc_mem(void) {
@@ -2857,8 +3114,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_motor_phase_jac_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -2887,7 +3144,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_guard_release:(x[7],p[11])->(g) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3021,7 +3278,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_alloc_mem(void) {
@@ -3078,15 +3335,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_release_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -3108,7 +3365,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dsac_guard_release_jac:(x[7],p[11])->(dg_dx[1x7,3nz]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3303,7 +3560,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_jac_alloc_mem(void) {
@@ -3360,8 +3617,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_release_jac_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -3390,7 +3647,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_jac_work_bytes(casadi_int *sz_arg, c
 }
 
 /* dsac_params_to_groups:(p[11])->(groups[8]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3431,7 +3688,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups_alloc_mem(void) {
@@ -3487,14 +3744,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_params_to_groups_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_params_to_groups_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_params_to_groups_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -3516,7 +3773,7 @@ CASADI_SYMBOL_EXPORT int dsac_params_to_groups_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dsac_reset_impact:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3612,7 +3869,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_alloc_mem(void) {
@@ -3669,15 +3926,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -3699,7 +3956,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dsac_reset_impact_jac:(x[7],p[11])->(dxplus_dx[7x7,9nz]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3844,7 +4101,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_alloc_mem(void) {
@@ -3901,8 +4158,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_jac_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -3931,7 +4188,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dsac_reset_motor_phase:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3954,7 +4211,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_alloc_mem(void) {
@@ -4011,15 +4268,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_reset_motor_phase_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -4041,7 +4298,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_work_bytes(casadi_int *sz_arg, c
 }
 
 /* dsac_reset_motor_phase_jac:(x[7],p[11])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -4059,7 +4316,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_alloc_mem(void) {
@@ -4116,8 +4373,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_reset_motor_phase_jac_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -4146,7 +4403,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_reset_release:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4169,7 +4426,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_alloc_mem(void) {
@@ -4226,15 +4483,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_reset_release_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -4256,7 +4513,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dsac_reset_release_jac:(x[7],p[11])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -4274,7 +4531,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_alloc_mem(void) {
@@ -4331,8 +4588,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_reset_release_jac_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -4361,7 +4618,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_work_bytes(casadi_int *sz_arg, c
 }
 
 /* dsac_scales:(p[11])->(length_time_mass[3]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4379,7 +4636,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales_alloc_mem(void) {
@@ -4435,7 +4692,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_scales_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_scales_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
@@ -4464,7 +4721,7 @@ CASADI_SYMBOL_EXPORT int dsac_scales_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* dsac_section_phase_from_state:(x[7],p[11])->(s[2]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4477,7 +4734,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_alloc_mem(void) {
@@ -4534,8 +4791,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_phase_from_state_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_from_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -4564,7 +4821,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_work_bytes(casadi_int *sz
 }
 
 /* dsac_section_phase_search_box:(p[11])->(low[2],high[2]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4584,7 +4841,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_alloc_mem(void) {
@@ -4641,7 +4898,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_phase_search_box_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_search_box_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
@@ -4671,7 +4928,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_work_bytes(casadi_int *sz
 }
 
 /* dsac_section_phase_to_state:(s[2],p[11])->(x[7]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4693,7 +4950,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_alloc_mem(void) {
@@ -4751,14 +5008,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_phase_to_state_name_out(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_to_state_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s13;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_to_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -4780,7 +5037,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_section_release_from_state:(x[7],p[11])->(s[3]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4795,7 +5052,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_alloc_mem(void) {
@@ -4852,8 +5109,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_release_from_state_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_from_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -4882,7 +5139,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_work_bytes(casadi_int *
 }
 
 /* dsac_section_release_search_box:(p[11])->(low[3],high[3]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4906,7 +5163,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_alloc_mem(void) {
@@ -4963,7 +5220,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_release_search_box_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_search_box_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
@@ -4993,7 +5250,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_work_bytes(casadi_int *
 }
 
 /* dsac_section_release_to_state:(s[3],p[11])->(x[7]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5015,7 +5272,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_alloc_mem(void) {
@@ -5073,14 +5330,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_release_to_state_name_out(casadi_i
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_to_state_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_to_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -5102,7 +5359,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_work_bytes(casadi_int *sz
 }
 
 /* dsac_stance_base:(x[7],p[11])->(base[6]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5123,7 +5380,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base_alloc_mem(void) {
@@ -5180,8 +5437,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_base_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_base_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -5210,7 +5467,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_base_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* dsac_stance_bias:(x[7],p[11])->(h[3]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5345,7 +5602,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f36(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias_alloc_mem(void) {
@@ -5402,8 +5659,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_bias_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_bias_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -5432,7 +5689,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_bias_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* dsac_stance_contact_force:(x[7],p[11])->(lambda[2],lambda_nt[2]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5598,7 +5855,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_alloc_mem(void) {
@@ -5656,8 +5913,8 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_contact_force_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_contact_force_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -5686,8 +5943,143 @@ CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
+/* dsac_stance_drawing:(x[7],p[11])->(points[10]) */
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a1;
+  a2=arg[1]? arg[1][2] : 0;
+  a3=arg[0]? arg[0][2] : 0;
+  a4=sin(a3);
+  a5=(a2*a4);
+  a6=(a0+a5);
+  if (res[0]!=0) res[0][2]=a6;
+  a6=cos(a3);
+  a2=(a2*a6);
+  a7=(a1-a2);
+  if (res[0]!=0) res[0][3]=a7;
+  a7=arg[1]? arg[1][3] : 0;
+  a4=(a7*a4);
+  a4=(a0+a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a7=(a7*a6);
+  a7=(a1-a7);
+  if (res[0]!=0) res[0][5]=a7;
+  a7=arg[1]? arg[1][4] : 0;
+  a6=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a6=(a6*a4);
+  a3=(a3+a6);
+  a6=sin(a3);
+  a6=(a7*a6);
+  a6=(a0-a6);
+  a6=(a6+a5);
+  if (res[0]!=0) res[0][6]=a6;
+  a3=cos(a3);
+  a7=(a7*a3);
+  a7=(a1+a7);
+  a7=(a7-a2);
+  if (res[0]!=0) res[0][7]=a7;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f38(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_drawing_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_drawing_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_drawing_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_drawing_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "points";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* dsac_stance_energy:(x[7],p[11])->(E) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5847,7 +6239,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy_alloc_mem(void) {
@@ -5904,15 +6296,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_energy_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_energy_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_energy_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -5934,7 +6326,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_energy_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dsac_stance_kinematics:(x[7],p[11])->(bodies[12]) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6010,7 +6402,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_alloc_mem(void) {
@@ -6067,15 +6459,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_kinematics_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_kinematics_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -6097,7 +6489,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_work_bytes(casadi_int *sz_arg, c
 }
 
 /* dsac_stance_mass_matrix:(x[7],p[11])->(M[3x3]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6165,7 +6557,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f41(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_alloc_mem(void) {
@@ -6222,15 +6614,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_mass_matrix_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_mass_matrix_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -6252,7 +6644,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_stance_max_duration:(p[11])->(T_max) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6265,7 +6657,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f42(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_alloc_mem(void) {
@@ -6321,14 +6713,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_max_duration_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_max_duration_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_max_duration_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -6350,7 +6742,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_stance_motor:(x[7],p[11])->(torque,power) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6465,7 +6857,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f43(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor_alloc_mem(void) {
@@ -6523,16 +6915,16 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_motor_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_motor_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_motor_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s4;
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -6554,7 +6946,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_motor_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dsac_stance_rhs:(x[7],p[11])->(xdot[7]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6660,7 +7052,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f44(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_alloc_mem(void) {
@@ -6717,15 +7109,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -6747,7 +7139,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* dsac_stance_rhs_nd:(xhat[7],groups[8])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6964,7 +7356,7 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
+  return casadi_f45(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_alloc_mem(void) {
@@ -7022,15 +7414,15 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_rhs_nd_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 0: return casadi_s1;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     case 1: return casadi_s13;
     default: return 0;
   }
@@ -7053,7 +7445,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dsac_stance_state_scale:(p[11])->(scale[7]) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7073,7 +7465,7 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f46(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale_alloc_mem(void) {
@@ -7129,14 +7521,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_state_scale_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_state_scale_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_state_scale_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }

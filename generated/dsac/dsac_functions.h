@@ -17,6 +17,27 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
+int dsac_drawing_geometry(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_drawing_geometry_alloc_mem(void);
+int dsac_drawing_geometry_init_mem(int mem);
+void dsac_drawing_geometry_free_mem(int mem);
+int dsac_drawing_geometry_checkout(void);
+void dsac_drawing_geometry_release(int mem);
+void dsac_drawing_geometry_incref(void);
+void dsac_drawing_geometry_decref(void);
+casadi_int dsac_drawing_geometry_n_in(void);
+casadi_int dsac_drawing_geometry_n_out(void);
+casadi_real dsac_drawing_geometry_default_in(casadi_int i);
+const char* dsac_drawing_geometry_name_in(casadi_int i);
+const char* dsac_drawing_geometry_name_out(casadi_int i);
+const casadi_int* dsac_drawing_geometry_sparsity_in(casadi_int i);
+const casadi_int* dsac_drawing_geometry_sparsity_out(casadi_int i);
+int dsac_drawing_geometry_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_drawing_geometry_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_drawing_geometry_SZ_ARG 1
+#define dsac_drawing_geometry_SZ_RES 1
+#define dsac_drawing_geometry_SZ_IW 0
+#define dsac_drawing_geometry_SZ_W 0
 int dsac_flight_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_flight_base_alloc_mem(void);
 int dsac_flight_base_init_mem(int mem);
@@ -59,6 +80,27 @@ int dsac_flight_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define dsac_flight_bias_SZ_RES 1
 #define dsac_flight_bias_SZ_IW 0
 #define dsac_flight_bias_SZ_W 0
+int dsac_flight_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_drawing_alloc_mem(void);
+int dsac_flight_drawing_init_mem(int mem);
+void dsac_flight_drawing_free_mem(int mem);
+int dsac_flight_drawing_checkout(void);
+void dsac_flight_drawing_release(int mem);
+void dsac_flight_drawing_incref(void);
+void dsac_flight_drawing_decref(void);
+casadi_int dsac_flight_drawing_n_in(void);
+casadi_int dsac_flight_drawing_n_out(void);
+casadi_real dsac_flight_drawing_default_in(casadi_int i);
+const char* dsac_flight_drawing_name_in(casadi_int i);
+const char* dsac_flight_drawing_name_out(casadi_int i);
+const casadi_int* dsac_flight_drawing_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_drawing_sparsity_out(casadi_int i);
+int dsac_flight_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_drawing_SZ_ARG 2
+#define dsac_flight_drawing_SZ_RES 1
+#define dsac_flight_drawing_SZ_IW 0
+#define dsac_flight_drawing_SZ_W 0
 int dsac_flight_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_flight_energy_alloc_mem(void);
 int dsac_flight_energy_init_mem(int mem);
@@ -773,6 +815,27 @@ int dsac_stance_contact_force_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 #define dsac_stance_contact_force_SZ_RES 2
 #define dsac_stance_contact_force_SZ_IW 0
 #define dsac_stance_contact_force_SZ_W 0
+int dsac_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_stance_drawing_alloc_mem(void);
+int dsac_stance_drawing_init_mem(int mem);
+void dsac_stance_drawing_free_mem(int mem);
+int dsac_stance_drawing_checkout(void);
+void dsac_stance_drawing_release(int mem);
+void dsac_stance_drawing_incref(void);
+void dsac_stance_drawing_decref(void);
+casadi_int dsac_stance_drawing_n_in(void);
+casadi_int dsac_stance_drawing_n_out(void);
+casadi_real dsac_stance_drawing_default_in(casadi_int i);
+const char* dsac_stance_drawing_name_in(casadi_int i);
+const char* dsac_stance_drawing_name_out(casadi_int i);
+const casadi_int* dsac_stance_drawing_sparsity_in(casadi_int i);
+const casadi_int* dsac_stance_drawing_sparsity_out(casadi_int i);
+int dsac_stance_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_stance_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_stance_drawing_SZ_ARG 2
+#define dsac_stance_drawing_SZ_RES 1
+#define dsac_stance_drawing_SZ_IW 0
+#define dsac_stance_drawing_SZ_W 0
 int dsac_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_stance_energy_alloc_mem(void);
 int dsac_stance_energy_init_mem(int mem);

@@ -32,6 +32,8 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -46,6 +48,7 @@ extern "C" {
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
+#define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -65,15 +68,121 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {10, 1, 1};
-static const casadi_int casadi_s1[3] = {13, 1, 1};
-static const casadi_int casadi_s2[3] = {2, 1, 1};
-static const casadi_int casadi_s3[3] = {1, 1, 1};
-static const casadi_int casadi_s4[3] = {6, 1, 1};
-static const casadi_int casadi_s5[3] = {3, 1, 1};
+static const casadi_int casadi_s0[3] = {13, 1, 1};
+static const casadi_int casadi_s1[3] = {4, 1, 1};
+static const casadi_int casadi_s2[3] = {10, 1, 1};
+static const casadi_int casadi_s3[3] = {2, 1, 1};
+static const casadi_int casadi_s4[3] = {1, 1, 1};
+static const casadi_int casadi_s5[3] = {6, 1, 1};
+static const casadi_int casadi_s6[3] = {3, 1, 1};
+
+/* dtar_drawing_geometry:(p[13])->(geometry[4]) */
+static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=0.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=1.0000000000000001e-01;
+  a1=arg[0]? arg[0][1] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][2]=a0;
+  a0=8.0000000000000002e-02;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_drawing_geometry(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dtar_drawing_geometry_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_drawing_geometry_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_drawing_geometry_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_drawing_geometry_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_drawing_geometry_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_drawing_geometry_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dtar_drawing_geometry_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dtar_drawing_geometry_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dtar_drawing_geometry_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dtar_drawing_geometry_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dtar_drawing_geometry_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dtar_drawing_geometry_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "geometry";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dtar_drawing_geometry_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dtar_drawing_geometry_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dtar_drawing_geometry_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_drawing_geometry_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
 
 /* dtar_groups_to_params:(groups[10],p[13])->(p_new[13]) */
-static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -120,7 +229,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_groups_to_params(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_groups_to_params_alloc_mem(void) {
@@ -177,15 +286,15 @@ CASADI_SYMBOL_EXPORT const char* dtar_groups_to_params_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_groups_to_params_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_groups_to_params_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
@@ -207,7 +316,7 @@ CASADI_SYMBOL_EXPORT int dtar_groups_to_params_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dtar_params_to_groups:(p[13])->(groups[10]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -251,7 +360,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_params_to_groups_alloc_mem(void) {
@@ -307,14 +416,14 @@ CASADI_SYMBOL_EXPORT const char* dtar_params_to_groups_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_params_to_groups_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_params_to_groups_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -336,7 +445,7 @@ CASADI_SYMBOL_EXPORT int dtar_params_to_groups_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dtar_rotation_base:(x[2],p[13])->(base[2]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -349,7 +458,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_base_alloc_mem(void) {
@@ -406,15 +515,15 @@ CASADI_SYMBOL_EXPORT const char* dtar_rotation_base_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_base_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s3;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_base_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -436,7 +545,7 @@ CASADI_SYMBOL_EXPORT int dtar_rotation_base_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dtar_rotation_bias:(x[2],p[13])->(h) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -465,7 +574,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_bias_alloc_mem(void) {
@@ -522,15 +631,15 @@ CASADI_SYMBOL_EXPORT const char* dtar_rotation_bias_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_bias_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s3;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_bias_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -551,8 +660,135 @@ CASADI_SYMBOL_EXPORT int dtar_rotation_bias_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
+/* dtar_rotation_drawing:(x[2],p[13])->(points[10]) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=0.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[1]? arg[1][0] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=cos(a1);
+  a3=(a0*a2);
+  if (res[0]!=0) res[0][2]=a3;
+  a4=sin(a1);
+  a0=(a0*a4);
+  if (res[0]!=0) res[0][3]=a0;
+  a5=arg[1]? arg[1][1] : 0;
+  a4=(a5*a4);
+  a3=(a4+a3);
+  if (res[0]!=0) res[0][4]=a3;
+  a5=(a5*a2);
+  a0=(a0-a5);
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a4;
+  a5=(-a5);
+  if (res[0]!=0) res[0][7]=a5;
+  a5=arg[1]? arg[1][9] : 0;
+  a4=arg[1]? arg[1][10] : 0;
+  a4=(a4+a1);
+  a1=sin(a4);
+  a1=(a5*a1);
+  if (res[0]!=0) res[0][8]=a1;
+  a4=cos(a4);
+  a5=(a5*a4);
+  a5=(-a5);
+  if (res[0]!=0) res[0][9]=a5;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_rotation_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f5(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dtar_rotation_drawing_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_rotation_drawing_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_rotation_drawing_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_rotation_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_rotation_drawing_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dtar_rotation_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dtar_rotation_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dtar_rotation_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dtar_rotation_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dtar_rotation_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dtar_rotation_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dtar_rotation_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "points";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dtar_rotation_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dtar_rotation_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* dtar_rotation_energy:(x[2],p[13])->(E) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -584,7 +820,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_energy_alloc_mem(void) {
@@ -641,15 +877,15 @@ CASADI_SYMBOL_EXPORT const char* dtar_rotation_energy_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_energy_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s3;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_energy_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -671,7 +907,7 @@ CASADI_SYMBOL_EXPORT int dtar_rotation_energy_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* dtar_rotation_kinematics:(x[2],p[13])->(bodies[6]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -699,7 +935,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_kinematics_alloc_mem(void) {
@@ -756,15 +992,15 @@ CASADI_SYMBOL_EXPORT const char* dtar_rotation_kinematics_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_kinematics_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s3;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -786,7 +1022,7 @@ CASADI_SYMBOL_EXPORT int dtar_rotation_kinematics_work_bytes(casadi_int *sz_arg,
 }
 
 /* dtar_rotation_mass_matrix:(x[2],p[13])->(M) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -802,7 +1038,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_mass_matrix_alloc_mem(void) {
@@ -859,15 +1095,15 @@ CASADI_SYMBOL_EXPORT const char* dtar_rotation_mass_matrix_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_mass_matrix_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s3;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -889,7 +1125,7 @@ CASADI_SYMBOL_EXPORT int dtar_rotation_mass_matrix_work_bytes(casadi_int *sz_arg
 }
 
 /* dtar_rotation_rhs:(x[2],p[13])->(xdot[2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -926,7 +1162,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_rhs_alloc_mem(void) {
@@ -983,15 +1219,15 @@ CASADI_SYMBOL_EXPORT const char* dtar_rotation_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s3;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -1013,7 +1249,7 @@ CASADI_SYMBOL_EXPORT int dtar_rotation_rhs_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dtar_rotation_rhs_nd:(xhat[2],groups[10])->(xhat_dot[2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1044,7 +1280,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_rhs_nd_alloc_mem(void) {
@@ -1101,15 +1337,15 @@ CASADI_SYMBOL_EXPORT const char* dtar_rotation_rhs_nd_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s0;
+    case 0: return casadi_s3;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -1131,7 +1367,7 @@ CASADI_SYMBOL_EXPORT int dtar_rotation_rhs_nd_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* dtar_rotation_state_scale:(p[13])->(scale[2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1144,7 +1380,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_rotation_state_scale_alloc_mem(void) {
@@ -1200,14 +1436,14 @@ CASADI_SYMBOL_EXPORT const char* dtar_rotation_state_scale_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_state_scale_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_rotation_state_scale_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -1229,7 +1465,7 @@ CASADI_SYMBOL_EXPORT int dtar_rotation_state_scale_work_bytes(casadi_int *sz_arg
 }
 
 /* dtar_scales:(p[13])->(length_time_mass[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1245,7 +1481,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dtar_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dtar_scales_alloc_mem(void) {
@@ -1301,14 +1537,14 @@ CASADI_SYMBOL_EXPORT const char* dtar_scales_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_scales_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* dtar_scales_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }

@@ -17,6 +17,27 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
+int dtar_drawing_geometry(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dtar_drawing_geometry_alloc_mem(void);
+int dtar_drawing_geometry_init_mem(int mem);
+void dtar_drawing_geometry_free_mem(int mem);
+int dtar_drawing_geometry_checkout(void);
+void dtar_drawing_geometry_release(int mem);
+void dtar_drawing_geometry_incref(void);
+void dtar_drawing_geometry_decref(void);
+casadi_int dtar_drawing_geometry_n_in(void);
+casadi_int dtar_drawing_geometry_n_out(void);
+casadi_real dtar_drawing_geometry_default_in(casadi_int i);
+const char* dtar_drawing_geometry_name_in(casadi_int i);
+const char* dtar_drawing_geometry_name_out(casadi_int i);
+const casadi_int* dtar_drawing_geometry_sparsity_in(casadi_int i);
+const casadi_int* dtar_drawing_geometry_sparsity_out(casadi_int i);
+int dtar_drawing_geometry_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dtar_drawing_geometry_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dtar_drawing_geometry_SZ_ARG 1
+#define dtar_drawing_geometry_SZ_RES 1
+#define dtar_drawing_geometry_SZ_IW 0
+#define dtar_drawing_geometry_SZ_W 0
 int dtar_groups_to_params(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dtar_groups_to_params_alloc_mem(void);
 int dtar_groups_to_params_init_mem(int mem);
@@ -101,6 +122,27 @@ int dtar_rotation_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define dtar_rotation_bias_SZ_RES 1
 #define dtar_rotation_bias_SZ_IW 0
 #define dtar_rotation_bias_SZ_W 0
+int dtar_rotation_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dtar_rotation_drawing_alloc_mem(void);
+int dtar_rotation_drawing_init_mem(int mem);
+void dtar_rotation_drawing_free_mem(int mem);
+int dtar_rotation_drawing_checkout(void);
+void dtar_rotation_drawing_release(int mem);
+void dtar_rotation_drawing_incref(void);
+void dtar_rotation_drawing_decref(void);
+casadi_int dtar_rotation_drawing_n_in(void);
+casadi_int dtar_rotation_drawing_n_out(void);
+casadi_real dtar_rotation_drawing_default_in(casadi_int i);
+const char* dtar_rotation_drawing_name_in(casadi_int i);
+const char* dtar_rotation_drawing_name_out(casadi_int i);
+const casadi_int* dtar_rotation_drawing_sparsity_in(casadi_int i);
+const casadi_int* dtar_rotation_drawing_sparsity_out(casadi_int i);
+int dtar_rotation_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dtar_rotation_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dtar_rotation_drawing_SZ_ARG 2
+#define dtar_rotation_drawing_SZ_RES 1
+#define dtar_rotation_drawing_SZ_IW 0
+#define dtar_rotation_drawing_SZ_W 0
 int dtar_rotation_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dtar_rotation_energy_alloc_mem(void);
 int dtar_rotation_energy_init_mem(int mem);

@@ -61,7 +61,10 @@ extern "C" {
 #define casadi_f35 CASADI_PREFIX(f35)
 #define casadi_f36 CASADI_PREFIX(f36)
 #define casadi_f37 CASADI_PREFIX(f37)
+#define casadi_f38 CASADI_PREFIX(f38)
+#define casadi_f39 CASADI_PREFIX(f39)
 #define casadi_f4 CASADI_PREFIX(f4)
+#define casadi_f40 CASADI_PREFIX(f40)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
@@ -72,6 +75,8 @@ extern "C" {
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -99,29 +104,140 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {4, 1, 1};
-static const casadi_int casadi_s1[3] = {10, 1, 1};
-static const casadi_int casadi_s2[3] = {2, 1, 1};
-static const casadi_int casadi_s3[3] = {1, 1, 1};
+static const casadi_int casadi_s0[3] = {10, 1, 1};
+static const casadi_int casadi_s1[3] = {5, 1, 1};
+static const casadi_int casadi_s2[3] = {4, 1, 1};
+static const casadi_int casadi_s3[3] = {2, 1, 1};
 static const casadi_int casadi_s4[3] = {6, 1, 1};
-static const casadi_int casadi_s5[3] = {2, 2, 1};
-static const casadi_int casadi_s6[3] = {7, 1, 1};
-static const casadi_int casadi_s7[10] = 
+static const casadi_int casadi_s5[3] = {1, 1, 1};
+static const casadi_int casadi_s6[3] = {2, 2, 1};
+static const casadi_int casadi_s7[3] = {7, 1, 1};
+static const casadi_int casadi_s8[10] = 
   {1, 6, 0, 1, 1, 1, 1, 1,
   1, 0};
-static const casadi_int casadi_s8[8] = {1, 4, 0, 1, 1, 1, 1, 0};
-static const casadi_int casadi_s9[23] = 
+static const casadi_int casadi_s9[8] = {1, 4, 0, 1, 1, 1, 1, 0};
+static const casadi_int casadi_s10[23] = 
   {4, 6, 0, 4, 8, 10, 12, 13,
   14, 0, 1, 2, 3, 0, 1, 2,
   3, 2, 3, 2, 3, 0, 1};
-static const casadi_int casadi_s10[12] = 
+static const casadi_int casadi_s11[12] = 
   {6, 4, 0, 0, 1, 3, 5, 5,
   2, 3, 2, 3};
-static const casadi_int casadi_s11[3] = {3, 1, 1};
-static const casadi_int casadi_s12[8] = {6, 1, 0, 4, 0, 1, 2, 3};
+static const casadi_int casadi_s12[3] = {3, 1, 1};
+static const casadi_int casadi_s13[3] = {8, 1, 1};
+static const casadi_int casadi_s14[8] = {6, 1, 0, 4, 0, 1, 2, 3};
+
+/* parkourbot_drawing_geometry:(p[10])->(geometry[5]) */
+static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[0]? arg[0][2] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=5.0000000000000000e-01;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=1.0000000000000001e-01;
+  a1=arg[0]? arg[0][1] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=1.2000000000000000e-01;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][4]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_drawing_geometry(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_drawing_geometry_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_drawing_geometry_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_drawing_geometry_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_drawing_geometry_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_drawing_geometry_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_drawing_geometry_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_drawing_geometry_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_drawing_geometry_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_drawing_geometry_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_drawing_geometry_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_drawing_geometry_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_drawing_geometry_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "geometry";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_drawing_geometry_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_drawing_geometry_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_drawing_geometry_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_drawing_geometry_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
 
 /* parkourbot_flight_base:(x[4],p[10])->(base[4]) */
-static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -138,7 +254,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_base_alloc_mem(void) {
@@ -195,15 +311,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_flight_base_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_base_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_base_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -225,7 +341,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_base_work_bytes(casadi_int *sz_arg, c
 }
 
 /* parkourbot_flight_bias:(x[4],p[10])->(h[2]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -240,7 +356,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_bias_alloc_mem(void) {
@@ -297,15 +413,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_flight_bias_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_bias_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_bias_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -326,8 +442,123 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_bias_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
+/* parkourbot_flight_drawing:(x[4],p[10])->(points[6]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a1;
+  a2=arg[1]? arg[1][1] : 0;
+  a3=arg[1]? arg[1][8] : 0;
+  a2=(a2*a3);
+  a3=arg[1]? arg[1][7] : 0;
+  a4=cos(a3);
+  a4=(a2*a4);
+  a5=(a0-a4);
+  if (res[0]!=0) res[0][2]=a5;
+  a3=sin(a3);
+  a2=(a2*a3);
+  a1=(a1-a2);
+  if (res[0]!=0) res[0][3]=a1;
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_flight_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_flight_drawing_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_flight_drawing_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_flight_drawing_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_flight_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_flight_drawing_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_flight_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_flight_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_flight_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_flight_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_flight_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_flight_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_flight_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "points";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_flight_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_flight_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* parkourbot_flight_energy:(x[4],p[10])->(E) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -352,7 +583,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_energy_alloc_mem(void) {
@@ -409,15 +640,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_flight_energy_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_energy_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_energy_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -439,7 +670,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_energy_work_bytes(casadi_int *sz_arg,
 }
 
 /* parkourbot_flight_kinematics:(x[4],p[10])->(bodies[6]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -459,7 +690,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_kinematics_alloc_mem(void) {
@@ -516,8 +747,8 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_flight_kinematics_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_kinematics_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -546,7 +777,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_kinematics_work_bytes(casadi_int *sz_
 }
 
 /* parkourbot_flight_mass_matrix:(x[4],p[10])->(M[2x2]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -561,7 +792,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_mass_matrix_alloc_mem(void) {
@@ -618,15 +849,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_flight_mass_matrix_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_mass_matrix_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -648,7 +879,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_mass_matrix_work_bytes(casadi_int *sz
 }
 
 /* parkourbot_flight_max_duration:(p[10])->(T_max) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -664,7 +895,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_max_duration_alloc_mem(void) {
@@ -720,14 +951,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_flight_max_duration_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_max_duration_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_max_duration_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -749,7 +980,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_max_duration_work_bytes(casadi_int *s
 }
 
 /* parkourbot_flight_rhs:(x[4],p[10])->(xdot[4]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -767,7 +998,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_alloc_mem(void) {
@@ -824,15 +1055,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_flight_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -854,7 +1085,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* parkourbot_flight_rhs_nd:(xhat[4],groups[7])->(xhat_dot[4]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -871,7 +1102,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_nd_alloc_mem(void) {
@@ -928,15 +1159,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_flight_rhs_nd_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 0: return casadi_s2;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -958,7 +1189,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_nd_work_bytes(casadi_int *sz_arg,
 }
 
 /* parkourbot_flight_state_scale:(p[10])->(scale[4]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -976,7 +1207,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_flight_state_scale_alloc_mem(void) {
@@ -1032,14 +1263,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_flight_state_scale_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_state_scale_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_flight_state_scale_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -1061,7 +1292,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_state_scale_work_bytes(casadi_int *sz
 }
 
 /* parkourbot_groups_to_params:(groups[7],p[10])->(p_new[10]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1104,7 +1335,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_groups_to_params(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_groups_to_params_alloc_mem(void) {
@@ -1161,15 +1392,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_groups_to_params_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_groups_to_params_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s1;
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_groups_to_params_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
@@ -1191,7 +1422,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_groups_to_params_work_bytes(casadi_int *sz_a
 }
 
 /* parkourbot_guard_collapse:(x[6],p[10])->(g) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1206,7 +1437,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_alloc_mem(void) {
@@ -1264,14 +1495,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_guard_collapse_name_out(casadi_int i
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1293,7 +1524,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_work_bytes(casadi_int *sz_arg
 }
 
 /* parkourbot_guard_collapse_jac:(x[6],p[10])->(dg_dx[1x6,1nz]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1305,7 +1536,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_jac_alloc_mem(void) {
@@ -1363,14 +1594,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_guard_collapse_jac_name_out(casadi_i
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_jac_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1392,7 +1623,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_jac_work_bytes(casadi_int *sz
 }
 
 /* parkourbot_guard_fall_back:(x[4],p[10])->(g) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1414,7 +1645,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_alloc_mem(void) {
@@ -1471,15 +1702,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_guard_fall_back_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_fall_back_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_fall_back_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1501,7 +1732,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_work_bytes(casadi_int *sz_ar
 }
 
 /* parkourbot_guard_fall_back_jac:(x[4],p[10])->(dg_dx[1x4,1nz]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1513,7 +1744,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_jac_alloc_mem(void) {
@@ -1570,15 +1801,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_guard_fall_back_jac_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_fall_back_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -1600,7 +1831,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_jac_work_bytes(casadi_int *s
 }
 
 /* parkourbot_guard_liftoff:(x[6],p[10])->(g) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1613,7 +1844,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_alloc_mem(void) {
@@ -1671,14 +1902,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_name_out(casadi_int i)
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1700,7 +1931,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_work_bytes(casadi_int *sz_arg,
 }
 
 /* parkourbot_guard_liftoff_jac:(x[6],p[10])->(dg_dx[1x6,1nz]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1712,7 +1943,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_jac_alloc_mem(void) {
@@ -1770,14 +2001,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_jac_name_out(casadi_in
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1799,7 +2030,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_jac_work_bytes(casadi_int *sz_
 }
 
 /* parkourbot_guard_touchdown:(x[4],p[10])->(g) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1821,7 +2052,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_alloc_mem(void) {
@@ -1878,15 +2109,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_guard_touchdown_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1908,7 +2139,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_work_bytes(casadi_int *sz_ar
 }
 
 /* parkourbot_guard_touchdown_jac:(x[4],p[10])->(dg_dx[1x4,1nz]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1920,7 +2151,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac_alloc_mem(void) {
@@ -1977,15 +2208,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_guard_touchdown_jac_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2007,7 +2238,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac_work_bytes(casadi_int *s
 }
 
 /* parkourbot_params_to_groups:(p[10])->(groups[7]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2047,7 +2278,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups_alloc_mem(void) {
@@ -2103,14 +2334,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_params_to_groups_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_params_to_groups_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_params_to_groups_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -2132,7 +2363,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups_work_bytes(casadi_int *sz_a
 }
 
 /* parkourbot_reset_liftoff:(x[6],p[10])->(x_plus[4]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2164,7 +2395,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_alloc_mem(void) {
@@ -2222,14 +2453,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_name_out(casadi_int i)
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -2251,7 +2482,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_work_bytes(casadi_int *sz_arg,
 }
 
 /* parkourbot_reset_liftoff_jac:(x[6],p[10])->(dxplus_dx[4x6,14nz]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2298,7 +2529,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac_alloc_mem(void) {
@@ -2356,14 +2587,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_jac_name_out(casadi_in
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2385,7 +2616,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac_work_bytes(casadi_int *sz_
 }
 
 /* parkourbot_reset_touchdown:(x[4],p[10])->(x_plus[6]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2424,7 +2655,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_alloc_mem(void) {
@@ -2481,8 +2712,8 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_reset_touchdown_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -2511,7 +2742,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_work_bytes(casadi_int *sz_ar
 }
 
 /* parkourbot_reset_touchdown_jac:(x[4],p[10])->(dxplus_dx[6x4,5nz]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2536,7 +2767,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac_alloc_mem(void) {
@@ -2593,15 +2824,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_reset_touchdown_jac_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2623,7 +2854,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac_work_bytes(casadi_int *s
 }
 
 /* parkourbot_scales:(p[10])->(length_time_mass[3]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2640,7 +2871,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_scales_alloc_mem(void) {
@@ -2696,14 +2927,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_scales_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_scales_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_scales_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -2725,7 +2956,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_scales_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* parkourbot_section_touchdown_from_state:(x[6],p[10])->(s[2]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2749,7 +2980,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state_alloc_mem(void) {
@@ -2807,14 +3038,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_section_touchdown_from_state_name_ou
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_section_touchdown_from_state_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_section_touchdown_from_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -2836,7 +3067,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state_work_bytes(casa
 }
 
 /* parkourbot_section_touchdown_search_box:(p[10])->(low[2],high[2]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2861,7 +3092,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box_alloc_mem(void) {
@@ -2918,15 +3149,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_section_touchdown_search_box_name_ou
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_section_touchdown_search_box_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_section_touchdown_search_box_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s2;
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -2948,7 +3179,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box_work_bytes(casa
 }
 
 /* parkourbot_section_touchdown_to_state:(s[2],p[10])->(x[6]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2990,7 +3221,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state_alloc_mem(void) {
@@ -3047,8 +3278,8 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_section_touchdown_to_state_name_out(
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_section_touchdown_to_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s1;
+    case 0: return casadi_s3;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -3077,7 +3308,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state_work_bytes(casadi
 }
 
 /* parkourbot_stance_base:(x[6],p[10])->(base[4]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3109,7 +3340,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_base_alloc_mem(void) {
@@ -3167,14 +3398,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_stance_base_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_base_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_base_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -3196,7 +3427,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_base_work_bytes(casadi_int *sz_arg, c
 }
 
 /* parkourbot_stance_bias:(x[6],p[10])->(h[2]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3246,7 +3477,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_bias_alloc_mem(void) {
@@ -3304,14 +3535,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_stance_bias_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_bias_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_bias_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -3333,7 +3564,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_bias_work_bytes(casadi_int *sz_arg, c
 }
 
 /* parkourbot_stance_contact_force:(x[6],p[10])->(lambda[2],lambda_nt[2]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3382,7 +3613,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force_alloc_mem(void) {
@@ -3441,15 +3672,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_stance_contact_force_name_out(casadi
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_contact_force_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s2;
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -3470,8 +3701,132 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force_work_bytes(casadi_int *
   return 0;
 }
 
+/* parkourbot_stance_drawing:(x[6],p[10])->(points[8]) */
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[0]? arg[0][4] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=arg[0]? arg[0][1] : 0;
+  a3=cos(a2);
+  a3=(a1*a3);
+  a3=(a0+a3);
+  if (res[0]!=0) res[0][0]=a3;
+  a4=arg[0]? arg[0][5] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a1=(a4+a1);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a4;
+  a2=arg[1]? arg[1][1] : 0;
+  a5=arg[1]? arg[1][8] : 0;
+  a2=(a2*a5);
+  a5=arg[1]? arg[1][7] : 0;
+  a6=cos(a5);
+  a6=(a2*a6);
+  a3=(a3+a6);
+  if (res[0]!=0) res[0][4]=a3;
+  a5=sin(a5);
+  a2=(a2*a5);
+  a1=(a1-a2);
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a0;
+  if (res[0]!=0) res[0][7]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f32(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_drawing_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_drawing_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "points";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s13;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* parkourbot_stance_energy:(x[6],p[10])->(E) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3515,7 +3870,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_energy_alloc_mem(void) {
@@ -3573,14 +3928,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_stance_energy_name_out(casadi_int i)
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_energy_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_energy_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -3602,7 +3957,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_energy_work_bytes(casadi_int *sz_arg,
 }
 
 /* parkourbot_stance_kinematics:(x[6],p[10])->(bodies[6]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3637,7 +3992,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics_alloc_mem(void) {
@@ -3695,7 +4050,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_stance_kinematics_name_out(casadi_in
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_kinematics_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -3724,7 +4079,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics_work_bytes(casadi_int *sz_
 }
 
 /* parkourbot_stance_mass_matrix:(x[6],p[10])->(M[2x2]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3742,7 +4097,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix_alloc_mem(void) {
@@ -3800,14 +4155,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_stance_mass_matrix_name_out(casadi_i
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_mass_matrix_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -3829,7 +4184,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix_work_bytes(casadi_int *sz
 }
 
 /* parkourbot_stance_max_duration:(p[10])->(T_max) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3845,7 +4200,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f36(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration_alloc_mem(void) {
@@ -3901,14 +4256,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_stance_max_duration_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_max_duration_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_max_duration_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -3930,7 +4285,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration_work_bytes(casadi_int *s
 }
 
 /* parkourbot_stance_rhs:(x[6],p[10])->(xdot[6x1,4nz]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3987,7 +4342,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_alloc_mem(void) {
@@ -4045,14 +4400,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_stance_rhs_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -4074,7 +4429,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* parkourbot_stance_rhs_nd:(xhat[6],groups[7])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4143,7 +4498,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd_alloc_mem(void) {
@@ -4202,15 +4557,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_stance_rhs_nd_name_out(casadi_int i)
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s6;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
-    case 1: return casadi_s2;
+    case 0: return casadi_s14;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -4232,7 +4587,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd_work_bytes(casadi_int *sz_arg,
 }
 
 /* parkourbot_stance_state_scale:(p[10])->(scale[6]) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4254,7 +4609,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale_alloc_mem(void) {
@@ -4310,7 +4665,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_stance_state_scale_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_state_scale_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
@@ -4339,7 +4694,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale_work_bytes(casadi_int *sz
 }
 
 /* parkourbot_stance_time_scale:(p[10])->(t_scale) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4353,7 +4708,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_time_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_time_scale_alloc_mem(void) {
@@ -4409,14 +4764,14 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_stance_time_scale_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_time_scale_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_time_scale_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }

@@ -17,6 +17,27 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
+int parkourbot_drawing_geometry(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_drawing_geometry_alloc_mem(void);
+int parkourbot_drawing_geometry_init_mem(int mem);
+void parkourbot_drawing_geometry_free_mem(int mem);
+int parkourbot_drawing_geometry_checkout(void);
+void parkourbot_drawing_geometry_release(int mem);
+void parkourbot_drawing_geometry_incref(void);
+void parkourbot_drawing_geometry_decref(void);
+casadi_int parkourbot_drawing_geometry_n_in(void);
+casadi_int parkourbot_drawing_geometry_n_out(void);
+casadi_real parkourbot_drawing_geometry_default_in(casadi_int i);
+const char* parkourbot_drawing_geometry_name_in(casadi_int i);
+const char* parkourbot_drawing_geometry_name_out(casadi_int i);
+const casadi_int* parkourbot_drawing_geometry_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_drawing_geometry_sparsity_out(casadi_int i);
+int parkourbot_drawing_geometry_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_drawing_geometry_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_drawing_geometry_SZ_ARG 1
+#define parkourbot_drawing_geometry_SZ_RES 1
+#define parkourbot_drawing_geometry_SZ_IW 0
+#define parkourbot_drawing_geometry_SZ_W 0
 int parkourbot_flight_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_flight_base_alloc_mem(void);
 int parkourbot_flight_base_init_mem(int mem);
@@ -59,6 +80,27 @@ int parkourbot_flight_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define parkourbot_flight_bias_SZ_RES 1
 #define parkourbot_flight_bias_SZ_IW 0
 #define parkourbot_flight_bias_SZ_W 0
+int parkourbot_flight_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_flight_drawing_alloc_mem(void);
+int parkourbot_flight_drawing_init_mem(int mem);
+void parkourbot_flight_drawing_free_mem(int mem);
+int parkourbot_flight_drawing_checkout(void);
+void parkourbot_flight_drawing_release(int mem);
+void parkourbot_flight_drawing_incref(void);
+void parkourbot_flight_drawing_decref(void);
+casadi_int parkourbot_flight_drawing_n_in(void);
+casadi_int parkourbot_flight_drawing_n_out(void);
+casadi_real parkourbot_flight_drawing_default_in(casadi_int i);
+const char* parkourbot_flight_drawing_name_in(casadi_int i);
+const char* parkourbot_flight_drawing_name_out(casadi_int i);
+const casadi_int* parkourbot_flight_drawing_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_flight_drawing_sparsity_out(casadi_int i);
+int parkourbot_flight_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_flight_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_flight_drawing_SZ_ARG 2
+#define parkourbot_flight_drawing_SZ_RES 1
+#define parkourbot_flight_drawing_SZ_IW 0
+#define parkourbot_flight_drawing_SZ_W 0
 int parkourbot_flight_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_flight_energy_alloc_mem(void);
 int parkourbot_flight_energy_init_mem(int mem);
@@ -647,6 +689,27 @@ int parkourbot_stance_contact_force_work_bytes(casadi_int *sz_arg, casadi_int* s
 #define parkourbot_stance_contact_force_SZ_RES 2
 #define parkourbot_stance_contact_force_SZ_IW 0
 #define parkourbot_stance_contact_force_SZ_W 0
+int parkourbot_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_drawing_alloc_mem(void);
+int parkourbot_stance_drawing_init_mem(int mem);
+void parkourbot_stance_drawing_free_mem(int mem);
+int parkourbot_stance_drawing_checkout(void);
+void parkourbot_stance_drawing_release(int mem);
+void parkourbot_stance_drawing_incref(void);
+void parkourbot_stance_drawing_decref(void);
+casadi_int parkourbot_stance_drawing_n_in(void);
+casadi_int parkourbot_stance_drawing_n_out(void);
+casadi_real parkourbot_stance_drawing_default_in(casadi_int i);
+const char* parkourbot_stance_drawing_name_in(casadi_int i);
+const char* parkourbot_stance_drawing_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_drawing_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_drawing_sparsity_out(casadi_int i);
+int parkourbot_stance_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_drawing_SZ_ARG 2
+#define parkourbot_stance_drawing_SZ_RES 1
+#define parkourbot_stance_drawing_SZ_IW 0
+#define parkourbot_stance_drawing_SZ_W 0
 int parkourbot_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_stance_energy_alloc_mem(void);
 int parkourbot_stance_energy_init_mem(int mem);

@@ -66,6 +66,9 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f40 CASADI_PREFIX(f40)
 #define casadi_f41 CASADI_PREFIX(f41)
+#define casadi_f42 CASADI_PREFIX(f42)
+#define casadi_f43 CASADI_PREFIX(f43)
+#define casadi_f44 CASADI_PREFIX(f44)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
@@ -105,35 +108,136 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {4, 1, 1};
-static const casadi_int casadi_s1[3] = {7, 1, 1};
-static const casadi_int casadi_s2[3] = {2, 1, 1};
-static const casadi_int casadi_s3[3] = {1, 1, 1};
-static const casadi_int casadi_s4[3] = {6, 1, 1};
-static const casadi_int casadi_s5[3] = {2, 2, 1};
-static const casadi_int casadi_s6[8] = {1, 4, 0, 0, 0, 0, 1, 0};
-static const casadi_int casadi_s7[10] = 
+static const casadi_int casadi_s0[3] = {7, 1, 1};
+static const casadi_int casadi_s1[3] = {3, 1, 1};
+static const casadi_int casadi_s2[3] = {4, 1, 1};
+static const casadi_int casadi_s3[3] = {2, 1, 1};
+static const casadi_int casadi_s4[3] = {1, 1, 1};
+static const casadi_int casadi_s5[3] = {6, 1, 1};
+static const casadi_int casadi_s6[3] = {2, 2, 1};
+static const casadi_int casadi_s7[8] = {1, 4, 0, 0, 0, 0, 1, 0};
+static const casadi_int casadi_s8[10] = 
   {1, 6, 0, 0, 1, 1, 1, 1,
   1, 0};
-static const casadi_int casadi_s8[10] = 
+static const casadi_int casadi_s9[10] = 
   {1, 6, 0, 1, 1, 1, 1, 1,
   1, 0};
-static const casadi_int casadi_s9[8] = {1, 4, 0, 0, 1, 1, 1, 0};
-static const casadi_int casadi_s10[11] = 
+static const casadi_int casadi_s10[8] = {1, 4, 0, 0, 1, 1, 1, 0};
+static const casadi_int casadi_s11[11] = 
   {4, 4, 0, 1, 2, 3, 4, 0,
   1, 2, 3};
-static const casadi_int casadi_s11[23] = 
+static const casadi_int casadi_s12[23] = 
   {4, 6, 0, 4, 8, 10, 12, 13,
   14, 0, 1, 2, 3, 0, 1, 2,
   3, 2, 3, 2, 3, 0, 1};
-static const casadi_int casadi_s12[12] = 
+static const casadi_int casadi_s13[12] = 
   {6, 4, 0, 1, 1, 3, 5, 4,
   2, 3, 2, 3};
-static const casadi_int casadi_s13[3] = {3, 1, 1};
 static const casadi_int casadi_s14[8] = {6, 1, 0, 4, 0, 1, 2, 3};
 
-/* slip_hopper_flight_base:(x[4],p[7])->(base[4]) */
+/* slip_hopper_drawing_geometry:(p[7])->(geometry[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=8.0000000000000002e-02;
+  a1=arg[0]? arg[0][1] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_drawing_geometry(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_drawing_geometry_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_drawing_geometry_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_drawing_geometry_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_drawing_geometry_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_drawing_geometry_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_drawing_geometry_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_drawing_geometry_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_drawing_geometry_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_drawing_geometry_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_drawing_geometry_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_drawing_geometry_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_drawing_geometry_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "geometry";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_drawing_geometry_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_drawing_geometry_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_drawing_geometry_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_drawing_geometry_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* slip_hopper_flight_base:(x[4],p[7])->(base[4]) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -150,7 +254,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_base_alloc_mem(void) {
@@ -207,15 +311,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_base_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_base_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_base_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -237,7 +341,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_base_work_bytes(casadi_int *sz_arg, 
 }
 
 /* slip_hopper_flight_bias:(x[4],p[7])->(h[2]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -252,7 +356,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_bias_alloc_mem(void) {
@@ -309,15 +413,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_bias_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_bias_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_bias_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -338,8 +442,118 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_bias_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
+/* slip_hopper_flight_drawing:(x[4],p[7])->(points[4]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a1;
+  a2=arg[1]? arg[1][1] : 0;
+  a3=arg[1]? arg[1][4] : 0;
+  a4=cos(a3);
+  a4=(a2*a4);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][2]=a0;
+  a3=sin(a3);
+  a2=(a2*a3);
+  a1=(a1-a2);
+  if (res[0]!=0) res[0][3]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_flight_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_flight_drawing_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_flight_drawing_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_flight_drawing_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_flight_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_flight_drawing_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_flight_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_flight_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_flight_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_flight_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_flight_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "points";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_flight_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_flight_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* slip_hopper_flight_energy:(x[4],p[7])->(E) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -364,7 +578,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_energy_alloc_mem(void) {
@@ -421,15 +635,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_energy_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_energy_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_energy_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -451,7 +665,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_energy_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_flight_kinematics:(x[4],p[7])->(bodies[6]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -471,7 +685,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_kinematics_alloc_mem(void) {
@@ -528,15 +742,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_kinematics_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_kinematics_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -558,7 +772,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_kinematics_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_flight_mass_matrix:(x[4],p[7])->(M[2x2]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -573,7 +787,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_mass_matrix_alloc_mem(void) {
@@ -630,15 +844,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_mass_matrix_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_mass_matrix_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -660,7 +874,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_mass_matrix_work_bytes(casadi_int *s
 }
 
 /* slip_hopper_flight_max_duration:(p[7])->(T_max) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -676,7 +890,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_max_duration_alloc_mem(void) {
@@ -732,14 +946,14 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_max_duration_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_max_duration_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_max_duration_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -761,7 +975,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_max_duration_work_bytes(casadi_int *
 }
 
 /* slip_hopper_flight_rhs:(x[4],p[7])->(xdot[4]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -779,7 +993,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_rhs_alloc_mem(void) {
@@ -836,15 +1050,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -866,7 +1080,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_rhs_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_flight_rhs_nd:(xhat[4],groups[4])->(xhat_dot[4]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -883,7 +1097,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_rhs_nd_alloc_mem(void) {
@@ -940,15 +1154,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_rhs_nd_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 0: return casadi_s2;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -970,7 +1184,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_rhs_nd_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_flight_state_scale:(p[7])->(scale[4]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -988,7 +1202,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_flight_state_scale_alloc_mem(void) {
@@ -1044,14 +1258,14 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_flight_state_scale_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_state_scale_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_flight_state_scale_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -1073,7 +1287,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_flight_state_scale_work_bytes(casadi_int *s
 }
 
 /* slip_hopper_groups_to_params:(groups[4],p[7])->(p_new[7]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1103,7 +1317,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_groups_to_params(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_groups_to_params_alloc_mem(void) {
@@ -1160,15 +1374,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_groups_to_params_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_groups_to_params_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_groups_to_params_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
@@ -1190,7 +1404,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_groups_to_params_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_guard_apex:(x[4],p[7])->(g) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1201,7 +1415,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_apex(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_apex_alloc_mem(void) {
@@ -1258,15 +1472,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_guard_apex_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_apex_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_apex_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1288,7 +1502,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_apex_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_guard_apex_jac:(x[4],p[7])->(dg_dx[1x4,1nz]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1300,7 +1514,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_apex_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_apex_jac_alloc_mem(void) {
@@ -1357,15 +1571,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_guard_apex_jac_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_apex_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_apex_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1387,7 +1601,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_apex_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* slip_hopper_guard_fall:(x[6],p[7])->(g) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1400,7 +1614,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_fall(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_fall_alloc_mem(void) {
@@ -1457,15 +1671,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_guard_fall_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_fall_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_fall_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1487,7 +1701,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_fall_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_guard_fall_jac:(x[6],p[7])->(dg_dx[1x6,1nz]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1500,7 +1714,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_fall_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_fall_jac_alloc_mem(void) {
@@ -1557,15 +1771,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_guard_fall_jac_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_fall_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_fall_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1587,7 +1801,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_fall_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* slip_hopper_guard_liftoff:(x[6],p[7])->(g) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1600,7 +1814,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_liftoff_alloc_mem(void) {
@@ -1657,15 +1871,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_guard_liftoff_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_liftoff_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_liftoff_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1687,7 +1901,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_liftoff_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_guard_liftoff_jac:(x[6],p[7])->(dg_dx[1x6,1nz]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1699,7 +1913,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_liftoff_jac_alloc_mem(void) {
@@ -1756,15 +1970,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_guard_liftoff_jac_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -1786,7 +2000,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_liftoff_jac_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_guard_stumble:(x[6],p[7])->(g) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1799,7 +2013,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_stumble(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_stumble_alloc_mem(void) {
@@ -1856,15 +2070,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_guard_stumble_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_stumble_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_stumble_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1886,7 +2100,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_stumble_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_guard_stumble_jac:(x[6],p[7])->(dg_dx[1x6,1nz]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1898,7 +2112,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_stumble_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_stumble_jac_alloc_mem(void) {
@@ -1955,15 +2169,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_guard_stumble_jac_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_stumble_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_stumble_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1985,7 +2199,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_stumble_jac_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_guard_touchdown:(x[4],p[7])->(g) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2003,7 +2217,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_touchdown_alloc_mem(void) {
@@ -2060,15 +2274,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_guard_touchdown_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_touchdown_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_touchdown_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -2090,7 +2304,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_touchdown_work_bytes(casadi_int *sz_a
 }
 
 /* slip_hopper_guard_touchdown_jac:(x[4],p[7])->(dg_dx[1x4,1nz]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2102,7 +2316,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_guard_touchdown_jac_alloc_mem(void) {
@@ -2159,15 +2373,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_guard_touchdown_jac_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_touchdown_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2189,7 +2403,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_guard_touchdown_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_params_to_groups:(p[7])->(groups[4]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2216,7 +2430,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_params_to_groups_alloc_mem(void) {
@@ -2272,14 +2486,14 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_params_to_groups_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_params_to_groups_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_params_to_groups_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -2301,7 +2515,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_params_to_groups_work_bytes(casadi_int *sz_
 }
 
 /* slip_hopper_reset_apex:(x[4],p[7])->(x_plus[4]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2318,7 +2532,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_apex(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_apex_alloc_mem(void) {
@@ -2375,15 +2589,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_reset_apex_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_reset_apex_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_reset_apex_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -2405,7 +2619,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_reset_apex_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_reset_apex_jac:(x[4],p[7])->(dxplus_dx[4x4,4nz]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2420,7 +2634,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_apex_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_apex_jac_alloc_mem(void) {
@@ -2477,15 +2691,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_reset_apex_jac_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_reset_apex_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_reset_apex_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2507,7 +2721,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_reset_apex_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* slip_hopper_reset_liftoff:(x[6],p[7])->(x_plus[4]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2539,7 +2753,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_liftoff_alloc_mem(void) {
@@ -2596,15 +2810,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_reset_liftoff_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_reset_liftoff_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_reset_liftoff_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -2626,7 +2840,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_reset_liftoff_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_reset_liftoff_jac:(x[6],p[7])->(dxplus_dx[4x6,14nz]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2670,7 +2884,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_liftoff_jac_alloc_mem(void) {
@@ -2727,15 +2941,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_reset_liftoff_jac_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_reset_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -2757,7 +2971,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_reset_liftoff_jac_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_reset_touchdown:(x[4],p[7])->(x_plus[6]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2790,7 +3004,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_touchdown_alloc_mem(void) {
@@ -2847,15 +3061,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_reset_touchdown_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_reset_touchdown_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_reset_touchdown_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -2877,7 +3091,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_reset_touchdown_work_bytes(casadi_int *sz_a
 }
 
 /* slip_hopper_reset_touchdown_jac:(x[4],p[7])->(dxplus_dx[6x4,5nz]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2899,7 +3113,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_reset_touchdown_jac_alloc_mem(void) {
@@ -2956,15 +3170,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_reset_touchdown_jac_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_reset_touchdown_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -2986,7 +3200,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_reset_touchdown_jac_work_bytes(casadi_int *
 }
 
 /* slip_hopper_scales:(p[7])->(length_time_mass[3]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3003,7 +3217,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_scales_alloc_mem(void) {
@@ -3059,14 +3273,14 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_scales_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_scales_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_scales_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -3088,7 +3302,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_scales_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* slip_hopper_section_apex_from_state:(x[4],p[7])->(s) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3099,7 +3313,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_from_state_alloc_mem(void) {
@@ -3156,15 +3370,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_section_apex_from_state_name_out(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_section_apex_from_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_section_apex_from_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -3186,7 +3400,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_from_state_work_bytes(casadi_i
 }
 
 /* slip_hopper_section_apex_search_box:(p[7])->(low,high) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3210,7 +3424,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_search_box_alloc_mem(void) {
@@ -3267,15 +3481,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_section_apex_search_box_name_out(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_section_apex_search_box_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_section_apex_search_box_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
-    case 1: return casadi_s3;
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -3297,7 +3511,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_search_box_work_bytes(casadi_i
 }
 
 /* slip_hopper_section_apex_to_state:(s,p[7])->(x[4]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3324,7 +3538,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_to_state_alloc_mem(void) {
@@ -3381,15 +3595,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_section_apex_to_state_name_out(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_section_apex_to_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_section_apex_to_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -3411,7 +3625,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_section_apex_to_state_work_bytes(casadi_int
 }
 
 /* slip_hopper_stance_base:(x[6],p[7])->(base[4]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3443,7 +3657,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_base_alloc_mem(void) {
@@ -3500,15 +3714,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_base_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_base_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_base_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -3530,7 +3744,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_base_work_bytes(casadi_int *sz_arg, 
 }
 
 /* slip_hopper_stance_bias:(x[6],p[7])->(h[2]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3569,7 +3783,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_bias_alloc_mem(void) {
@@ -3626,15 +3840,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_bias_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_bias_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_bias_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -3656,7 +3870,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_bias_work_bytes(casadi_int *sz_arg, 
 }
 
 /* slip_hopper_stance_contact_force:(x[6],p[7])->(lambda[2],lambda_nt[2]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3684,7 +3898,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_contact_force_alloc_mem(void) {
@@ -3742,16 +3956,16 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_contact_force_name_out(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_contact_force_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s2;
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -3772,8 +3986,120 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_contact_force_work_bytes(casadi_int 
   return 0;
 }
 
+/* slip_hopper_stance_drawing:(x[6],p[7])->(points[6]) */
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=arg[0]? arg[0][4] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=arg[0]? arg[0][1] : 0;
+  a3=cos(a2);
+  a3=(a1*a3);
+  a3=(a0-a3);
+  if (res[0]!=0) res[0][0]=a3;
+  a3=arg[0]? arg[0][5] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a1=(a3+a1);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a3;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f36(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_drawing_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_drawing_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_stance_drawing_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_stance_drawing_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_stance_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void slip_hopper_stance_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_stance_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int slip_hopper_stance_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real slip_hopper_stance_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "points";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int slip_hopper_stance_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* slip_hopper_stance_energy:(x[6],p[7])->(E) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3817,7 +4143,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_energy_alloc_mem(void) {
@@ -3874,15 +4200,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_energy_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_energy_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_energy_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -3904,7 +4230,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_energy_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_stance_kinematics:(x[6],p[7])->(bodies[6]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3939,7 +4265,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_kinematics_alloc_mem(void) {
@@ -3996,15 +4322,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_kinematics_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_kinematics_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -4026,7 +4352,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_kinematics_work_bytes(casadi_int *sz
 }
 
 /* slip_hopper_stance_mass_matrix:(x[6],p[7])->(M[2x2]) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4044,7 +4370,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_mass_matrix_alloc_mem(void) {
@@ -4101,15 +4427,15 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_mass_matrix_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_mass_matrix_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -4131,7 +4457,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_mass_matrix_work_bytes(casadi_int *s
 }
 
 /* slip_hopper_stance_max_duration:(p[7])->(T_max) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4147,7 +4473,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_max_duration_alloc_mem(void) {
@@ -4203,14 +4529,14 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_max_duration_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_max_duration_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_max_duration_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -4232,7 +4558,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_max_duration_work_bytes(casadi_int *
 }
 
 /* slip_hopper_stance_rhs:(x[6],p[7])->(xdot[6x1,4nz]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4279,7 +4605,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f41(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_alloc_mem(void) {
@@ -4336,8 +4662,8 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s1;
+    case 0: return casadi_s5;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -4366,7 +4692,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_work_bytes(casadi_int *sz_arg, c
 }
 
 /* slip_hopper_stance_rhs_nd:(xhat[6],groups[4])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4410,7 +4736,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f42(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_nd_alloc_mem(void) {
@@ -4468,8 +4794,8 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_rhs_nd_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s0;
+    case 0: return casadi_s5;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
@@ -4477,7 +4803,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_rhs_nd_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s14;
-    case 1: return casadi_s2;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -4499,7 +4825,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_rhs_nd_work_bytes(casadi_int *sz_arg
 }
 
 /* slip_hopper_stance_state_scale:(p[7])->(scale[6]) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4521,7 +4847,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f43(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_state_scale_alloc_mem(void) {
@@ -4577,14 +4903,14 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_state_scale_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_state_scale_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_state_scale_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -4606,7 +4932,7 @@ CASADI_SYMBOL_EXPORT int slip_hopper_stance_state_scale_work_bytes(casadi_int *s
 }
 
 /* slip_hopper_stance_time_scale:(p[7])->(t_scale) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4620,7 +4946,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_time_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f44(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int slip_hopper_stance_time_scale_alloc_mem(void) {
@@ -4676,14 +5002,14 @@ CASADI_SYMBOL_EXPORT const char* slip_hopper_stance_time_scale_name_out(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_time_scale_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* slip_hopper_stance_time_scale_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s3;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }

@@ -17,6 +17,27 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
+int slip_hopper_drawing_geometry(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int slip_hopper_drawing_geometry_alloc_mem(void);
+int slip_hopper_drawing_geometry_init_mem(int mem);
+void slip_hopper_drawing_geometry_free_mem(int mem);
+int slip_hopper_drawing_geometry_checkout(void);
+void slip_hopper_drawing_geometry_release(int mem);
+void slip_hopper_drawing_geometry_incref(void);
+void slip_hopper_drawing_geometry_decref(void);
+casadi_int slip_hopper_drawing_geometry_n_in(void);
+casadi_int slip_hopper_drawing_geometry_n_out(void);
+casadi_real slip_hopper_drawing_geometry_default_in(casadi_int i);
+const char* slip_hopper_drawing_geometry_name_in(casadi_int i);
+const char* slip_hopper_drawing_geometry_name_out(casadi_int i);
+const casadi_int* slip_hopper_drawing_geometry_sparsity_in(casadi_int i);
+const casadi_int* slip_hopper_drawing_geometry_sparsity_out(casadi_int i);
+int slip_hopper_drawing_geometry_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int slip_hopper_drawing_geometry_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define slip_hopper_drawing_geometry_SZ_ARG 1
+#define slip_hopper_drawing_geometry_SZ_RES 1
+#define slip_hopper_drawing_geometry_SZ_IW 0
+#define slip_hopper_drawing_geometry_SZ_W 0
 int slip_hopper_flight_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int slip_hopper_flight_base_alloc_mem(void);
 int slip_hopper_flight_base_init_mem(int mem);
@@ -59,6 +80,27 @@ int slip_hopper_flight_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define slip_hopper_flight_bias_SZ_RES 1
 #define slip_hopper_flight_bias_SZ_IW 0
 #define slip_hopper_flight_bias_SZ_W 0
+int slip_hopper_flight_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int slip_hopper_flight_drawing_alloc_mem(void);
+int slip_hopper_flight_drawing_init_mem(int mem);
+void slip_hopper_flight_drawing_free_mem(int mem);
+int slip_hopper_flight_drawing_checkout(void);
+void slip_hopper_flight_drawing_release(int mem);
+void slip_hopper_flight_drawing_incref(void);
+void slip_hopper_flight_drawing_decref(void);
+casadi_int slip_hopper_flight_drawing_n_in(void);
+casadi_int slip_hopper_flight_drawing_n_out(void);
+casadi_real slip_hopper_flight_drawing_default_in(casadi_int i);
+const char* slip_hopper_flight_drawing_name_in(casadi_int i);
+const char* slip_hopper_flight_drawing_name_out(casadi_int i);
+const casadi_int* slip_hopper_flight_drawing_sparsity_in(casadi_int i);
+const casadi_int* slip_hopper_flight_drawing_sparsity_out(casadi_int i);
+int slip_hopper_flight_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int slip_hopper_flight_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define slip_hopper_flight_drawing_SZ_ARG 2
+#define slip_hopper_flight_drawing_SZ_RES 1
+#define slip_hopper_flight_drawing_SZ_IW 0
+#define slip_hopper_flight_drawing_SZ_W 0
 int slip_hopper_flight_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int slip_hopper_flight_energy_alloc_mem(void);
 int slip_hopper_flight_energy_init_mem(int mem);
@@ -731,6 +773,27 @@ int slip_hopper_stance_contact_force_work_bytes(casadi_int *sz_arg, casadi_int* 
 #define slip_hopper_stance_contact_force_SZ_RES 2
 #define slip_hopper_stance_contact_force_SZ_IW 0
 #define slip_hopper_stance_contact_force_SZ_W 0
+int slip_hopper_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int slip_hopper_stance_drawing_alloc_mem(void);
+int slip_hopper_stance_drawing_init_mem(int mem);
+void slip_hopper_stance_drawing_free_mem(int mem);
+int slip_hopper_stance_drawing_checkout(void);
+void slip_hopper_stance_drawing_release(int mem);
+void slip_hopper_stance_drawing_incref(void);
+void slip_hopper_stance_drawing_decref(void);
+casadi_int slip_hopper_stance_drawing_n_in(void);
+casadi_int slip_hopper_stance_drawing_n_out(void);
+casadi_real slip_hopper_stance_drawing_default_in(casadi_int i);
+const char* slip_hopper_stance_drawing_name_in(casadi_int i);
+const char* slip_hopper_stance_drawing_name_out(casadi_int i);
+const casadi_int* slip_hopper_stance_drawing_sparsity_in(casadi_int i);
+const casadi_int* slip_hopper_stance_drawing_sparsity_out(casadi_int i);
+int slip_hopper_stance_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int slip_hopper_stance_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define slip_hopper_stance_drawing_SZ_ARG 2
+#define slip_hopper_stance_drawing_SZ_RES 1
+#define slip_hopper_stance_drawing_SZ_IW 0
+#define slip_hopper_stance_drawing_SZ_W 0
 int slip_hopper_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int slip_hopper_stance_energy_alloc_mem(void);
 int slip_hopper_stance_energy_init_mem(int mem);
