@@ -1081,6 +1081,8 @@ def build_parser():
     s.add_argument("--search", default="dijkstra", choices=("dijkstra", "astar"))
     s.add_argument("--plot", metavar="FILE.png", help="the simulated run (graph figures beside it)")
     s.set_defaults(func=cmd_plan)
+    from climb import cli_animate      # pictures of the mechanism (issue 19)
+    cli_animate.add_parser(sub)
     return ap
 
 

@@ -15,7 +15,9 @@ search is a label-setting Dijkstra over (segment, node, waypoint count, height u
 Verification: the plan is run on the true hybrid dynamics (planner.sim.poincare.poincare_map, leap by
 leap, closed loop on height: the terrain follows the climber's height, each controller switch
 fires at its planned height). A plan that fails is reported with the leap and the outcome, the
-edge it was executing is marked failed and the search runs again without it.
+edge it was executing is marked failed and the search runs again without it. A verified plan
+keeps what it takes to run it again with its trajectories recorded (planner.planning.replay; the
+JSON's "replay", read by `climb animate --plan`).
 """
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ import numpy as np
 
 from .cellmap import base_coordinate
 from .graph import TransitionGraph, fmt
+from .replay import replay_record
 from ..sim.model import ModelError, parse_value
 from ..sim.poincare import poincare_map
 from ..sim.hybrid import Simulator
@@ -50,11 +53,15 @@ class Plan:
     simulation: dict
     attempts: list = field(default_factory=list)
     run: dict = field(default_factory=dict, repr=False)
+    replay: dict = field(default_factory=dict, repr=False)   # planner.planning.replay.replay_record
 
     def to_dict(self, model):
-        return {"model": model, "found": self.found, "reason": self.reason, "path": self.path,
-                "switches": self.switches, "n_switches": len(self.switches), "cost": self.cost,
-                "verified": self.verified, "simulation": self.simulation, "attempts": self.attempts}
+        d = {"model": model, "found": self.found, "reason": self.reason, "path": self.path,
+             "switches": self.switches, "n_switches": len(self.switches), "cost": self.cost,
+             "verified": self.verified, "simulation": self.simulation, "attempts": self.attempts}
+        if self.replay:
+            d["replay"] = self.replay
+        return d
 
 
 # -- node references -------------------------------------------------------------------------------
@@ -251,7 +258,10 @@ def plan(tg, start, goal, via=(), cost="switches", method="dijkstra", attempts=5
     def search():
         path, total = plan_path(tg, start, goal, via, cost, method)
         return path, None, total
-    return _verified(tg, attempts, search, lambda path, _h: simulate_path(tg, path))
+    pl = _verified(tg, attempts, search, lambda path, _h: simulate_path(tg, path))
+    if pl.found:
+        pl.replay = replay_record(tg, pl)     # what `climb animate --plan` runs again
+    return pl
 
 
 def _public(sim):
@@ -290,8 +300,11 @@ def plan_sequence(tg: TransitionGraph, seq, start, goal=None, via=(), cost="swit
             _check_gait(goal, "goal")
     except NoPlan as exc:
         return Plan(False, str(exc), [], [], None, False, {}, [])
-    return _verified(tg, attempts, lambda: _search_sequence(tg, seq, start, goal, via, cost),
-                     lambda path, heights: simulate_sequence(tg, seq, path, heights, max_leaps=max_leaps))
+    pl = _verified(tg, attempts, lambda: _search_sequence(tg, seq, start, goal, via, cost),
+                   lambda path, heights: simulate_sequence(tg, seq, path, heights, max_leaps=max_leaps))
+    if pl.found:
+        pl.replay = replay_record(tg, pl, seq)
+    return pl
 
 
 def _search_sequence(tg, seq, start, goal, via, cost):
