@@ -81,8 +81,8 @@ class Painter:
         self.contact_dots = ax.plot([], [], "o", ms=5, mfc=CONTACT, mec="white", mew=0.8, zorder=7)[0]
         self.arrows = {c: ax.add_patch(FancyArrowPatch((0, 0), (0, 0), arrowstyle="-|>", mutation_scale=10,
                                                        color=FORCE, lw=1.6, zorder=8)) for c in d["contacts"]}
-        self.text = ax.text(0.03, 0.98, "", transform=ax.transAxes, va="top", ha="left", fontsize=8, zorder=9,
-                            bbox={"boxstyle": "round,pad=0.25", "fc": "white", "ec": "0.7", "alpha": 0.9}) if labels else None
+        # time and height above the axes (the title), where they never cover the robot
+        self.text = ax.title if labels else None
         xlim, ylim = view.limits(0)
         ax.set_xlim(*xlim)
         ax.set_ylim(*ylim)
@@ -162,10 +162,10 @@ class Painter:
             art.set_visible(bool(np.hypot(*f) > 0))
         if self.text is not None:
             what = "height" if self.scene.along == "y" else "distance"
-            lines = [f"t = {fr.t:.3f} s"] + ([f"{what} {fr.progress:+.3f} m"] if self.scene.has_progress else [])
+            parts = [f"t = {fr.t:.3f} s"] + ([f"{what} {fr.progress:+.3f} m"] if self.scene.has_progress else [])
             if self.scene.terrain:
-                lines.append(f"{self.scene.terrain} = {self.scene.terrain_value(fr.p):.4g}")
-            self.text.set_text("\n".join(lines + ([info] if info else [])))
+                parts.append(f"{self.scene.terrain} = {self.scene.terrain_value(fr.p):.4g}")
+            self.text.set_text(",  ".join(parts))
 
 
 def force_scale(scene, frames, view):
@@ -226,11 +226,18 @@ def write_animation(scene, path, fps=25.0, duration=None, dpi=100, panel_width_i
     painter = Painter(ax, scene, view, fscale, trail=scene.trail())
     _axes_labels(ax, scene)
     if scene.title:
-        ax.set_title(scene.title, fontsize=9)
+        fig.suptitle(scene.title, fontsize=9)
     speed = scene.duration / duration if duration > 0 else 1.0
-    info = "" if abs(speed - 1) < 0.02 else f"playback x{speed:.2g}"
+    notes = [] if abs(speed - 1) < 0.02 else [f"playback x{speed:.2g}"]
     if fmax > 0:
-        info += ("\n" if info else "") + f"arrow: contact force (max {fmax:.3g} N)"
+        notes.append(f"arrow: contact force, max {fmax:.3g} N")
+    if notes:
+        ax.set_xlabel(ax.get_xlabel() + "\n" + "; ".join(notes), fontsize=8)
+    info = ""
+    ax.title.set_fontsize(8)
+    fig.canvas.draw()
+    painter.measure()
+    painter.draw(frames[0], 0)          # the layout is made again with the first frame's texts
     fig.canvas.draw()
     fig.set_layout_engine("none")        # the axes stay put while the window scrolls
     painter.measure()
