@@ -249,6 +249,14 @@ def test_a_users_own_spec_is_drawn(tmp_path):
         assert np.hypot(*(bob - pivot)) == pytest.approx(0.5, rel=1e-12)     # l
     # sizes left out are fractions of the length scale l
     assert dr.size(dr.desc["links"][0], m.default_params()) == pytest.approx(0.08 * 0.5)
+    # a spec without a [drawing] derives as before and is refused by name when animated
+    from climb.modelgen.emit import write_spec
+    bare = tmp_path / "bare.toml"
+    bare.write_text(PENDULUM.split("[drawing]")[0].replace('name = "pendulum"', 'name = "bare"'))
+    write_spec(bare, tmp_path / "gen")
+    assert "drawing" not in json.loads((tmp_path / "gen" / "bare" / "model.json").read_text())
+    with pytest.raises(ModelError, match=r"no \[drawing\] section"):
+        A.animate("bare", root=tmp_path / "gen", out=str(tmp_path / "b.gif"))
 
 
 @pytest.mark.parametrize("args, words", [
