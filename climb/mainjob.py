@@ -131,3 +131,8 @@ def main_job(out: str = "climb-out", say=print, log=_stderr):
         say(" | ".join(r))
     for line in known_terrain_plan(out):
         say(line)
+    from climb.planner.figures.animation import main_job_pictures
+    t = time.perf_counter()
+    pictures = main_job_pictures(out)
+    say(f"\npictures of the DSAC gait (I1 = 1e-3, omega = 10): {', '.join(pictures)} "
+        f"({time.perf_counter() - t:.1f} s)")

@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import analysis, audit, dtar, export, models, orbits, planning, run
+from . import analysis, animate, audit, dtar, export, models, orbits, planning, run
 from .errors import EXIT_BAD_INPUT, one_line
 from .options import (add_graph_options, add_json, add_leaps, add_orbit_options, add_param, add_period, add_plot,
-                      add_range, add_set, add_tolerances, nonnegative_float, positive_int)
+                      add_range, add_set, add_thesis_contact, add_tolerances, nonnegative_float, positive_float,
+                      positive_int)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -167,4 +168,24 @@ def build_parser():
     s.add_argument("--search", default="dijkstra", choices=("dijkstra", "astar"))
     add_plot(s, help="the simulated run (graph figures beside it)")
     s.set_defaults(func=planning.cmd_plan)
+
+    # -- pictures of the mechanism (issue 19: planner.figures.animation) --
+    s = sub.add_parser("animate", help="animate the mechanism (GIF, MP4, HTML) and draw stroboscopic snapshots")
+    s.add_argument("model", help="a model of generated/ (or of --generated DIR)")
+    add_set(s)
+    runs = s.add_mutually_exclusive_group()
+    runs.add_argument("--leaps", type=positive_int, metavar="N", help="leaps of the gait to draw (default 4)")
+    runs.add_argument("--plan", metavar="PLAN.json", help="a plan of climb plan ... --json, replayed leap by leap")
+    s.add_argument("--fps", type=positive_float, default=25.0, help="frames per second (default 25)")
+    s.add_argument("--duration", type=positive_float, metavar="S",
+                   help="seconds of playback (default: real time, at least 3 s and at most 20 s)")
+    s.add_argument("--out", metavar="FILE", help="the animation: .gif, .mp4 (needs ffmpeg) or .html")
+    s.add_argument("--snapshots", metavar="FILE.png", help="stroboscopic frames side by side (.png, .pdf, .svg)")
+    s.add_argument("--panels", type=positive_int, default=8, help="snapshot panels (default 8)")
+    s.add_argument("--dpi", type=positive_int, default=100, help="resolution of the animation (default 100)")
+    add_thesis_contact(s, help="a stance may begin with the normal force pulling (default: only when the "
+                               "unilateral contact has no period-1 gait)")
+    s.add_argument("--generated", metavar="DIR", help="where climb derive SPEC --out DIR wrote the model")
+    add_json(s)
+    s.set_defaults(func=animate.cmd_animate)
     return ap
