@@ -109,6 +109,58 @@ def inputs_required(code: str) -> str:
     return _OPTIONAL_INPUT.sub(r"arg[\1][\2]", code)
 
 
+# The real type's libm, shared by <model>_engine.h and <model>_engine_functions.c (which includes no
+# engine header): CLIMB_F(sin) is sinf when casadi_real is float and sin when it is double,
+# CLIMB_R(0.5) the literal 0.5f or 0.5. The float build so calls no double function and promotes
+# nothing to double (-Wdouble-promotion), and the double build compiles to the code it was.
+# The real type is told apart in the preprocessor by pasting its name onto CLIMB_REAL_KIND_.
+REAL_MATH = """/* the real type's math: CLIMB_F(sin)(x) is sinf(x) for casadi_real = float, sin(x) for
+ * double; CLIMB_R(0.5) is 0.5f or 0.5 (no double arithmetic in the float build) */
+#ifndef CLIMB_REAL_MATH
+#define CLIMB_REAL_MATH
+#define CLIMB_REAL_KIND_float 1
+#define CLIMB_REAL_KIND_double 2
+#define CLIMB_REAL_KIND_PASTE_(r) CLIMB_REAL_KIND_##r
+#define CLIMB_REAL_KIND_(r) CLIMB_REAL_KIND_PASTE_(r)
+#if CLIMB_REAL_KIND_(casadi_real) == 1
+#define CLIMB_F(fn) fn##f
+#define CLIMB_R(lit) lit##f
+#define CLIMB_HUGE HUGE_VALF
+#elif CLIMB_REAL_KIND_(casadi_real) == 2
+#define CLIMB_F(fn) fn
+#define CLIMB_R(lit) lit
+#define CLIMB_HUGE HUGE_VAL
+#else
+#error "casadi_real must be float or double"
+#endif
+#endif
+"""
+
+# the C99 <math.h> functions CasADi's generated C may call (each has an f-suffixed float version)
+_LIBM = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "asinh", "acosh",
+         "atanh", "exp", "expm1", "log", "log10", "log1p", "sqrt", "cbrt", "pow", "hypot", "fabs", "fmod",
+         "fmin", "fmax", "floor", "ceil", "round", "trunc", "copysign", "erf", "erfc", "lgamma", "tgamma")
+_LIBM_CALL = re.compile(r"\b(%s)\(" % "|".join(_LIBM))
+_FLOAT_LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
+_COMMENT_OR_STRING = re.compile(r'/\*.*?\*/|//[^\n]*|"(?:\\.|[^"\\])*"', re.S)
+_CASADI_INT_DEFAULT = "#ifndef casadi_int\n#define casadi_int long long int\n#endif\n"
+
+
+def real_type_math(code: str) -> str:
+    """CasADi's C in the real type: libm calls through CLIMB_F, floating literals through CLIMB_R
+    (comments and strings untouched), and the REAL_MATH block after the casadi_int default."""
+    out, pos = [], 0
+    for m in _COMMENT_OR_STRING.finditer(code):
+        out.append(_FLOAT_LITERAL.sub(r"CLIMB_R(\1)", _LIBM_CALL.sub(r"CLIMB_F(\1)(", code[pos:m.start()])))
+        out.append(m.group(0))
+        pos = m.end()
+    out.append(_FLOAT_LITERAL.sub(r"CLIMB_R(\1)", _LIBM_CALL.sub(r"CLIMB_F(\1)(", code[pos:])))
+    code = "".join(out)
+    if _CASADI_INT_DEFAULT not in code:
+        raise ValueError("CasADi's generated C has no casadi_int default to put the real-type math after")
+    return code.replace(_CASADI_INT_DEFAULT, _CASADI_INT_DEFAULT + "\n" + REAL_MATH, 1)
+
+
 def _c_ident(text: str) -> str:
     return "".join(ch if ch.isalnum() else "_" for ch in text).upper()
 
@@ -179,6 +231,7 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
         "sz_arg": max([f.sz_arg() for f in fns] + [2]), "sz_res": max([f.sz_res() for f in fns] + [2]),
         "sz_iw": max(f.sz_iw() for f in fns) + 1, "sz_w": max(f.sz_w() for f in fns) + 1,
         "fn_names": [f.name() for f in fns],
+        "real_math": REAL_MATH,
     }
 
 
@@ -195,7 +248,8 @@ def render_engine(name: str, funcs: dict, desc: dict) -> dict:
             for f in fns:
                 cg.add(f)
             cg.generate()
-            files[cname + ".c"] = inputs_required(mark_unused_parameters(Path(cname + ".c").read_text())).encode()
+            files[cname + ".c"] = real_type_math(inputs_required(mark_unused_parameters(
+                Path(cname + ".c").read_text()))).encode()
             files[cname + ".h"] = Path(cname + ".h").read_bytes()
         finally:
             os.chdir(cwd)

@@ -28,6 +28,27 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
+/* the real type's math: CLIMB_F(sin)(x) is sinf(x) for casadi_real = float, sin(x) for
+ * double; CLIMB_R(0.5) is 0.5f or 0.5 (no double arithmetic in the float build) */
+#ifndef CLIMB_REAL_MATH
+#define CLIMB_REAL_MATH
+#define CLIMB_REAL_KIND_float 1
+#define CLIMB_REAL_KIND_double 2
+#define CLIMB_REAL_KIND_PASTE_(r) CLIMB_REAL_KIND_##r
+#define CLIMB_REAL_KIND_(r) CLIMB_REAL_KIND_PASTE_(r)
+#if CLIMB_REAL_KIND_(casadi_real) == 1
+#define CLIMB_F(fn) fn##f
+#define CLIMB_R(lit) lit##f
+#define CLIMB_HUGE HUGE_VALF
+#elif CLIMB_REAL_KIND_(casadi_real) == 2
+#define CLIMB_F(fn) fn
+#define CLIMB_R(lit) lit
+#define CLIMB_HUGE HUGE_VAL
+#else
+#error "casadi_real must be float or double"
+#endif
+#endif
+
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
@@ -144,7 +165,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07*a03);
   a08=(a08+a07);
   if (res[0]!=0) res[0][5]=a08;
-  a08=-2.;
+  a08=-CLIMB_R(2.);
   a07=(a08*a02);
   a07=(a07*a04);
   a07=(a07*a03);
@@ -180,7 +201,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a12*a03);
   a12=(a12*a11);
   if (res[0]!=0) res[0][13]=a12;
-  a12=2.;
+  a12=CLIMB_R(2.);
   a12=(a12*a00);
   a12=(a12*a02);
   a13=(a12*a04);
@@ -316,17 +337,17 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][2]=a00;
   a01=arg[1][11];
   a02=arg[0][2];
-  a03=cos(a02);
+  a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
   a05=arg[1][12];
   a06=arg[1][10];
   a07=arg[0][6];
-  a08=sin(a07);
+  a08=CLIMB_F(sin)(a07);
   a06=(a06*a08);
-  a09=cos(a06);
+  a09=CLIMB_F(cos)(a06);
   a10=(a03*a09);
-  a02=sin(a02);
-  a06=sin(a06);
+  a02=CLIMB_F(sin)(a02);
+  a06=CLIMB_F(sin)(a06);
   a11=(a02*a06);
   a10=(a10-a11);
   a11=(a05*a10);
@@ -376,7 +397,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a20+a24);
   a24=arg[1][24];
   a24=(a24*a06);
-  a07=cos(a07);
+  a07=CLIMB_F(cos)(a07);
   a25=casadi_sq(a07);
   a24=(a24*a25);
   a20=(a20+a24);
@@ -583,7 +604,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70;
-  a00=0.;
+  a00=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
   if (res[0]!=0) res[0][2]=a00;
@@ -607,7 +628,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=arg[1][0];
   a03=(a03*a04);
   a05=arg[0][2];
-  a06=sin(a05);
+  a06=CLIMB_F(sin)(a05);
   a07=(a03*a06);
   a08=arg[1][10];
   a09=arg[1][6];
@@ -616,7 +637,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=casadi_sq(a11);
   a10=(a10*a12);
   a13=arg[0][6];
-  a14=sin(a13);
+  a14=CLIMB_F(sin)(a13);
   a15=(a10*a14);
   a07=(a07-a15);
   a15=arg[1][4];
@@ -624,10 +645,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=arg[1][1];
   a16=(a16*a17);
   a18=(a08*a14);
-  a19=cos(a18);
+  a19=CLIMB_F(cos)(a18);
   a20=(a06*a19);
-  a05=cos(a05);
-  a18=sin(a18);
+  a05=CLIMB_F(cos)(a05);
+  a18=CLIMB_F(sin)(a18);
   a21=(a05*a18);
   a20=(a20+a21);
   a21=(a16*a20);
@@ -656,11 +677,11 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a29=(a29*a17);
   a29=(a29*a12);
   a30=(a29*a18);
-  a13=cos(a13);
+  a13=CLIMB_F(cos)(a13);
   a31=casadi_sq(a13);
   a32=(a30*a31);
   a07=(a07+a32);
-  a32=2.;
+  a32=CLIMB_R(2.);
   a32=(a32*a08);
   a32=(a32*a15);
   a33=(a32*a21);
@@ -691,7 +712,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a23=casadi_sq(a21);
   a23=(a23*a17);
   a46=(a46+a23);
-  a23=-2.;
+  a23=-CLIMB_R(2.);
   a01=(a23*a15);
   a01=(a01*a21);
   a01=(a01*a17);
@@ -871,7 +892,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a48=(a48-a53);
   if (res[0]!=0) res[0][19]=a48;
   if (res[0]!=0) res[0][20]=a00;
-  a48=1.;
+  a48=CLIMB_R(1.);
   if (res[0]!=0) res[0][21]=a48;
   if (res[0]!=0) res[0][22]=a00;
   if (res[0]!=0) res[0][23]=a00;
@@ -1167,23 +1188,23 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=arg[1][1];
   a02=(a00+a01);
   if (res[0]!=0) res[0][0]=a02;
-  a03=0.;
+  a03=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a03;
   a04=arg[1][3];
   a05=(a04*a00);
   a06=arg[0][2];
-  a07=cos(a06);
+  a07=CLIMB_F(cos)(a06);
   a08=(a05*a07);
   a09=arg[1][4];
   a10=(a09*a01);
   a11=arg[1][10];
   a12=arg[0][6];
-  a12=sin(a12);
+  a12=CLIMB_F(sin)(a12);
   a11=(a11*a12);
-  a12=cos(a11);
+  a12=CLIMB_F(cos)(a11);
   a13=(a07*a12);
-  a06=sin(a06);
-  a11=sin(a11);
+  a06=CLIMB_F(sin)(a06);
+  a11=CLIMB_F(sin)(a11);
   a14=(a06*a11);
   a13=(a13-a14);
   a13=(a10*a13);
@@ -1218,7 +1239,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=casadi_sq(a13);
   a04=(a04*a01);
   a05=(a05+a04);
-  a04=-2.;
+  a04=-CLIMB_R(2.);
   a04=(a04*a09);
   a04=(a04*a13);
   a04=(a04*a01);
@@ -1434,17 +1455,17 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][2]=a00;
   a01=arg[1][11];
   a02=arg[0][2];
-  a03=cos(a02);
+  a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
   a05=arg[1][12];
   a06=arg[1][10];
   a07=arg[0][6];
-  a08=sin(a07);
+  a08=CLIMB_F(sin)(a07);
   a06=(a06*a08);
-  a09=cos(a06);
+  a09=CLIMB_F(cos)(a06);
   a10=(a03*a09);
-  a02=sin(a02);
-  a06=sin(a06);
+  a02=CLIMB_F(sin)(a02);
+  a06=CLIMB_F(sin)(a06);
   a11=(a02*a06);
   a10=(a10-a11);
   a11=(a05*a10);
@@ -1494,7 +1515,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a20+a24);
   a24=arg[1][24];
   a24=(a24*a06);
-  a07=cos(a07);
+  a07=CLIMB_F(cos)(a07);
   a25=casadi_sq(a07);
   a24=(a24*a25);
   a20=(a20+a24);
@@ -1706,9 +1727,9 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)mem;
   casadi_real a0, a1;
   a0=arg[0][9];
-  a1=(1./a0);
+  a1=(CLIMB_R(1.)/a0);
   if (res[0]!=0) res[0][0]=a1;
-  a1=60.;
+  a1=CLIMB_R(60.);
   a1=(a1/a0);
   if (res[0]!=0) res[0][1]=a1;
   return 0;
@@ -1844,7 +1865,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a12*a09);
   a12=(a12*a07);
   if (res[0]!=0) res[0][6]=a12;
-  a12=2.;
+  a12=CLIMB_R(2.);
   a12=(a12*a02);
   a12=(a12*a05);
   a13=(a12*a08);
@@ -1863,7 +1884,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01*a09);
   a13=(a13+a01);
   if (res[0]!=0) res[0][9]=a13;
-  a13=-2.;
+  a13=-CLIMB_R(2.);
   a13=(a13*a05);
   a13=(a13*a08);
   a13=(a13*a09);
@@ -1988,25 +2009,25 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=0.;
+  a01=CLIMB_R(0.);
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
   a01=arg[1][11];
   a02=arg[0][2];
-  a03=sin(a02);
+  a03=CLIMB_F(sin)(a02);
   a01=(a01*a03);
   a04=arg[1][12];
   a05=arg[0][6];
-  a06=sin(a05);
+  a06=CLIMB_F(sin)(a05);
   a04=(a04*a06);
   a01=(a01-a04);
   a07=arg[1][13];
   a08=arg[1][10];
   a08=(a08*a06);
-  a09=cos(a08);
+  a09=CLIMB_F(cos)(a08);
   a10=(a03*a09);
-  a02=cos(a02);
-  a08=sin(a08);
+  a02=CLIMB_F(cos)(a02);
+  a08=CLIMB_F(sin)(a08);
   a02=(a02*a08);
   a10=(a10+a02);
   a07=(a07*a10);
@@ -2023,7 +2044,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01+a03);
   a03=arg[1][17];
   a03=(a03*a08);
-  a05=cos(a05);
+  a05=CLIMB_F(cos)(a05);
   a06=casadi_sq(a05);
   a03=(a03*a06);
   a01=(a01+a03);
@@ -2159,7 +2180,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25;
-  a00=0.;
+  a00=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
   if (res[0]!=0) res[0][2]=a00;
@@ -2185,7 +2206,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=arg[1][0];
   a03=(a03*a04);
   a05=arg[0][2];
-  a06=cos(a05);
+  a06=CLIMB_F(cos)(a05);
   a07=(a03*a06);
   a08=arg[1][4];
   a09=(a08*a02);
@@ -2193,12 +2214,12 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09*a10);
   a11=arg[1][10];
   a12=arg[0][6];
-  a13=sin(a12);
+  a13=CLIMB_F(sin)(a12);
   a14=(a11*a13);
-  a15=cos(a14);
+  a15=CLIMB_F(cos)(a14);
   a16=(a06*a15);
-  a05=sin(a05);
-  a14=sin(a14);
+  a05=CLIMB_F(sin)(a05);
+  a14=CLIMB_F(sin)(a14);
   a17=(a05*a14);
   a16=(a16-a17);
   a17=(a09*a16);
@@ -2220,7 +2241,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=casadi_sq(a17);
   a04=(a04*a10);
   a18=(a18+a04);
-  a04=-2.;
+  a04=-CLIMB_R(2.);
   a04=(a04*a08);
   a04=(a04*a17);
   a04=(a04*a10);
@@ -2230,7 +2251,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(-a07);
   if (res[0]!=0) res[0][19]=a07;
   if (res[0]!=0) res[0][20]=a00;
-  a07=1.;
+  a07=CLIMB_R(1.);
   if (res[0]!=0) res[0][21]=a07;
   if (res[0]!=0) res[0][22]=a00;
   if (res[0]!=0) res[0][23]=a00;
@@ -2250,8 +2271,8 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][37]=a07;
   if (res[0]!=0) res[0][38]=a00;
   if (res[0]!=0) res[0][39]=a00;
-  a12=cos(a12);
-  a07=2.;
+  a12=CLIMB_F(cos)(a12);
+  a07=CLIMB_R(2.);
   a07=(a07*a11);
   a07=(a07*a08);
   a07=(a07*a17);
@@ -2444,23 +2465,23 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=arg[1][1];
   a02=(a00+a01);
   if (res[0]!=0) res[0][0]=a02;
-  a03=0.;
+  a03=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a03;
   a04=arg[1][3];
   a05=(a04*a00);
   a06=arg[0][2];
-  a07=cos(a06);
+  a07=CLIMB_F(cos)(a06);
   a08=(a05*a07);
   a09=arg[1][4];
   a10=(a09*a01);
   a11=arg[1][10];
   a12=arg[0][6];
-  a12=sin(a12);
+  a12=CLIMB_F(sin)(a12);
   a11=(a11*a12);
-  a12=cos(a11);
+  a12=CLIMB_F(cos)(a11);
   a13=(a07*a12);
-  a06=sin(a06);
-  a11=sin(a11);
+  a06=CLIMB_F(sin)(a06);
+  a11=CLIMB_F(sin)(a11);
   a14=(a06*a11);
   a13=(a13-a14);
   a13=(a10*a13);
@@ -2495,7 +2516,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=casadi_sq(a13);
   a04=(a04*a01);
   a05=(a05+a04);
-  a04=-2.;
+  a04=-CLIMB_R(2.);
   a04=(a04*a09);
   a04=(a04*a13);
   a04=(a04*a01);
@@ -2601,23 +2622,23 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26;
   a00=arg[0][6];
-  a01=sin(a00);
+  a01=CLIMB_F(sin)(a00);
   if (res[0]!=0) res[0][0]=a01;
   a02=arg[1][3];
   a03=arg[1][0];
   a04=(a02*a03);
   a05=arg[0][2];
-  a06=cos(a05);
+  a06=CLIMB_F(cos)(a05);
   a07=(a04*a06);
   a08=arg[1][4];
   a09=arg[1][1];
   a10=(a08*a09);
   a11=arg[1][10];
   a12=(a11*a01);
-  a13=cos(a12);
+  a13=CLIMB_F(cos)(a12);
   a14=(a06*a13);
-  a05=sin(a05);
-  a12=sin(a12);
+  a05=CLIMB_F(sin)(a05);
+  a12=CLIMB_F(sin)(a12);
   a15=(a05*a12);
   a14=(a14-a15);
   a15=(a10*a14);
@@ -2667,11 +2688,11 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a24=(a24*a09);
   a24=(a24*a22);
   a24=(a24*a12);
-  a00=cos(a00);
+  a00=CLIMB_F(cos)(a00);
   a25=casadi_sq(a00);
   a24=(a24*a25);
   a18=(a18+a24);
-  a24=2.;
+  a24=CLIMB_R(2.);
   a24=(a24*a11);
   a24=(a24*a08);
   a11=(a24*a15);
@@ -2692,7 +2713,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a17=casadi_sq(a15);
   a17=(a17*a09);
   a11=(a11+a17);
-  a17=-2.;
+  a17=-CLIMB_R(2.);
   a17=(a17*a08);
   a17=(a17*a15);
   a17=(a17*a09);
@@ -2830,25 +2851,25 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=0.;
+  a01=CLIMB_R(0.);
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
   a01=arg[1][11];
   a02=arg[0][2];
-  a03=sin(a02);
+  a03=CLIMB_F(sin)(a02);
   a01=(a01*a03);
   a04=arg[1][12];
   a05=arg[0][6];
-  a06=sin(a05);
+  a06=CLIMB_F(sin)(a05);
   a04=(a04*a06);
   a01=(a01-a04);
   a07=arg[1][13];
   a08=arg[1][10];
   a08=(a08*a06);
-  a09=cos(a08);
+  a09=CLIMB_F(cos)(a08);
   a10=(a03*a09);
-  a02=cos(a02);
-  a08=sin(a08);
+  a02=CLIMB_F(cos)(a02);
+  a08=CLIMB_F(sin)(a08);
   a11=(a02*a08);
   a10=(a10+a11);
   a07=(a07*a10);
@@ -2865,7 +2886,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=(a01+a12);
   a12=arg[1][17];
   a12=(a12*a08);
-  a05=cos(a05);
+  a05=CLIMB_F(cos)(a05);
   a13=casadi_sq(a05);
   a12=(a12*a13);
   a01=(a01+a12);
@@ -3038,9 +3059,9 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)mem;
   casadi_real a0, a1;
   a0=arg[0][9];
-  a1=(1./a0);
+  a1=(CLIMB_R(1.)/a0);
   if (res[0]!=0) res[0][0]=a1;
-  a1=60.;
+  a1=CLIMB_R(60.);
   a1=(a1/a0);
   if (res[0]!=0) res[0][1]=a1;
   return 0;
@@ -3143,19 +3164,19 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=arg[1][0];
   a02=(a00*a01);
   a03=arg[0][2];
-  a04=cos(a03);
+  a04=CLIMB_F(cos)(a03);
   a05=(a02*a04);
   a06=arg[1][4];
   a07=arg[1][1];
   a08=(a06*a07);
   a09=arg[1][10];
   a10=arg[0][6];
-  a11=sin(a10);
+  a11=CLIMB_F(sin)(a10);
   a12=(a09*a11);
-  a13=cos(a12);
+  a13=CLIMB_F(cos)(a12);
   a14=(a04*a13);
-  a03=sin(a03);
-  a12=sin(a12);
+  a03=CLIMB_F(sin)(a03);
+  a12=CLIMB_F(sin)(a12);
   a15=(a03*a12);
   a14=(a14-a15);
   a15=(a08*a14);
@@ -3205,11 +3226,11 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a26=(a26*a07);
   a26=(a26*a22);
   a26=(a26*a12);
-  a10=cos(a10);
+  a10=CLIMB_F(cos)(a10);
   a27=casadi_sq(a10);
   a26=(a26*a27);
   a18=(a18+a26);
-  a26=2.;
+  a26=CLIMB_R(2.);
   a26=(a26*a09);
   a26=(a26*a06);
   a28=(a26*a15);
@@ -3230,7 +3251,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=casadi_sq(a15);
   a20=(a20*a07);
   a28=(a28+a20);
-  a20=-2.;
+  a20=-CLIMB_R(2.);
   a00=(a20*a06);
   a00=(a00*a15);
   a00=(a00*a07);
@@ -3392,9 +3413,9 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=-1.;
+  a0=-CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
@@ -3498,9 +3519,9 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=1.;
+  a0=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
@@ -3612,7 +3633,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=arg[0][2];
   a01=(-a00);
   if (res[0]!=0) res[0][2]=a01;
-  a01=0.;
+  a01=CLIMB_R(0.);
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
   a01=arg[1][5];
@@ -3641,23 +3662,23 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(a05*a07);
   a07=arg[0][3];
   a13=(a05*a07);
-  a14=cos(a00);
+  a14=CLIMB_F(cos)(a00);
   a13=(a13*a14);
   a03=(a03+a13);
   a13=arg[0][4];
   a05=(a05*a13);
-  a00=sin(a00);
+  a00=CLIMB_F(sin)(a00);
   a05=(a05*a00);
   a03=(a03+a05);
   a05=(a08*a10);
   a15=(a05*a07);
   a16=arg[1][10];
   a17=arg[0][6];
-  a18=sin(a17);
+  a18=CLIMB_F(sin)(a17);
   a16=(a16*a18);
-  a18=cos(a16);
+  a18=CLIMB_F(cos)(a16);
   a19=(a14*a18);
-  a16=sin(a16);
+  a16=CLIMB_F(sin)(a16);
   a20=(a00*a16);
   a19=(a19-a20);
   a15=(a15*a19);
@@ -3675,7 +3696,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(a05*a13);
   a05=(a05*a00);
   a03=(a03+a05);
-  a05=-2.;
+  a05=-CLIMB_R(2.);
   a05=(a05*a08);
   a05=(a05*a11);
   a05=(a05*a10);
@@ -3691,7 +3712,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03/a01);
   a03=(-a03);
   if (res[0]!=0) res[0][5]=a03;
-  a03=3.1415926535897931e+00;
+  a03=CLIMB_R(3.1415926535897931e+00);
   a03=(a03+a17);
   if (res[0]!=0) res[0][6]=a03;
   return 0;
@@ -3792,9 +3813,9 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29;
-  a00=-1.;
+  a00=-CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a00;
-  a01=0.;
+  a01=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a01;
   if (res[0]!=0) res[0][2]=a01;
   if (res[0]!=0) res[0][3]=a01;
@@ -3802,7 +3823,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a01;
   if (res[0]!=0) res[0][6]=a01;
   if (res[0]!=0) res[0][7]=a01;
-  a02=1.;
+  a02=CLIMB_R(1.);
   if (res[0]!=0) res[0][8]=a02;
   if (res[0]!=0) res[0][9]=a01;
   if (res[0]!=0) res[0][10]=a01;
@@ -3815,15 +3836,15 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][17]=a01;
   if (res[0]!=0) res[0][18]=a01;
   a00=arg[0][2];
-  a03=cos(a00);
+  a03=CLIMB_F(cos)(a00);
   a04=arg[1][10];
   a05=arg[0][6];
-  a06=sin(a05);
+  a06=CLIMB_F(sin)(a05);
   a06=(a04*a06);
-  a07=cos(a06);
+  a07=CLIMB_F(cos)(a06);
   a08=(a03*a07);
-  a00=sin(a00);
-  a06=sin(a06);
+  a00=CLIMB_F(sin)(a00);
+  a06=CLIMB_F(sin)(a06);
   a09=(a00*a06);
   a08=(a08-a09);
   a09=arg[1][4];
@@ -3846,7 +3867,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a22=casadi_sq(a21);
   a22=(a22*a10);
   a16=(a16+a22);
-  a23=-2.;
+  a23=-CLIMB_R(2.);
   a23=(a23*a09);
   a23=(a23*a21);
   a23=(a23*a10);
@@ -3933,7 +3954,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][44]=a01;
   if (res[0]!=0) res[0][45]=a01;
   if (res[0]!=0) res[0][46]=a01;
-  a05=cos(a05);
+  a05=CLIMB_F(cos)(a05);
   a01=arg[0][5];
   a14=(a14*a01);
   a15=(a15*a01);
@@ -4066,7 +4087,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
@@ -4074,7 +4095,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][4]=a0;
   if (res[0]!=0) res[0][5]=a0;
   a0=arg[0][6];
-  a0=cos(a0);
+  a0=CLIMB_F(cos)(a0);
   if (res[0]!=0) res[0][6]=a0;
   return 0;
 }
@@ -4283,9 +4304,9 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0, a1;
-  a0=1.;
+  a0=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a1=0.;
+  a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a1;
   if (res[0]!=0) res[0][2]=a1;
   if (res[0]!=0) res[0][3]=a1;
@@ -4433,11 +4454,11 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38;
-  a00=0.;
+  a00=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
   a01=arg[0][2];
-  a02=cos(a01);
+  a02=CLIMB_F(cos)(a01);
   a03=arg[1][2];
   a04=arg[1][1];
   a05=(a03*a04);
@@ -4457,12 +4478,12 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a16=(a15*a04);
   a17=arg[1][10];
   a18=arg[0][6];
-  a19=sin(a18);
+  a19=CLIMB_F(sin)(a18);
   a20=(a17*a19);
-  a21=cos(a20);
+  a21=CLIMB_F(cos)(a20);
   a22=(a02*a21);
-  a01=sin(a01);
-  a20=sin(a20);
+  a01=CLIMB_F(sin)(a01);
+  a20=CLIMB_F(sin)(a20);
   a23=(a01*a20);
   a22=(a22-a23);
   a23=(a16*a22);
@@ -4481,7 +4502,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a26=casadi_sq(a03);
   a26=(a26*a04);
   a23=(a23+a26);
-  a26=-2.;
+  a26=-CLIMB_R(2.);
   a26=(a26*a15);
   a26=(a26*a03);
   a26=(a26*a04);
@@ -4532,11 +4553,11 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a33=(a33*a04);
   a33=(a33*a30);
   a34=(a33*a20);
-  a18=cos(a18);
+  a18=CLIMB_F(cos)(a18);
   a35=casadi_sq(a18);
   a36=(a34*a35);
   a09=(a09+a36);
-  a36=2.;
+  a36=CLIMB_R(2.);
   a36=(a36*a17);
   a36=(a36*a15);
   a03=(a36*a03);
@@ -4831,9 +4852,9 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0, a1;
-  a0=1.;
+  a0=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a1=0.;
+  a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a1;
   if (res[0]!=0) res[0][2]=a1;
   if (res[0]!=0) res[0][3]=a1;
@@ -4981,7 +5002,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=arg[1][7];
   a0=(-a0);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   a1=arg[0][0];
   if (res[0]!=0) res[0][2]=a1;
@@ -4993,7 +5014,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][6]=a1;
   if (res[1]!=0) res[1][0]=a0;
   if (res[1]!=0) res[1][1]=a0;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[1]!=0) res[1][2]=a1;
   if (res[1]!=0) res[1][3]=a0;
   if (res[1]!=0) res[1][4]=a0;
@@ -5117,14 +5138,14 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a0;
   a0=arg[0][6];
   if (res[0]!=0) res[0][2]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[1]!=0) res[1][0]=a0;
   if (res[1]!=0) res[1][1]=a0;
   if (res[1]!=0) res[1][2]=a0;
   if (res[1]!=0) res[1][3]=a0;
   if (res[1]!=0) res[1][4]=a0;
   if (res[1]!=0) res[1][5]=a0;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[1]!=0) res[1][6]=a1;
   if (res[1]!=0) res[1][7]=a0;
   if (res[1]!=0) res[1][8]=a0;
@@ -5241,7 +5262,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=arg[1][7];
   a0=(-a0);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   a1=arg[0][0];
   if (res[0]!=0) res[0][2]=a1;
@@ -5249,11 +5270,11 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][4]=a0;
   a1=arg[0][1];
   if (res[0]!=0) res[0][5]=a1;
-  a1=6.2831853071795862e+00;
+  a1=CLIMB_R(6.2831853071795862e+00);
   if (res[0]!=0) res[0][6]=a1;
   if (res[1]!=0) res[1][0]=a0;
   if (res[1]!=0) res[1][1]=a0;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[1]!=0) res[1][2]=a1;
   if (res[1]!=0) res[1][3]=a0;
   if (res[1]!=0) res[1][4]=a0;
@@ -5368,12 +5389,12 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0][5];
   if (res[0]!=0) res[0][1]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[1]!=0) res[1][0]=a0;
   if (res[1]!=0) res[1][1]=a0;
   if (res[1]!=0) res[1][2]=a0;
   if (res[1]!=0) res[1][3]=a0;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[1]!=0) res[1][4]=a1;
   if (res[1]!=0) res[1][5]=a0;
   if (res[1]!=0) res[1][6]=a0;

@@ -314,7 +314,7 @@ static casadi_real rk_step(dtar_workspace* ws, const phase_info* ph, const casad
         casadi_real e5 = 0, e3 = 0, denom;
         for (i = 0; i < n; i++) {
             casadi_real a5, a3, sc;
-            casadi_real ya = fabs(y[i]), yb = fabs(ynew[i]);
+            casadi_real ya = CLIMB_F(fabs)(y[i]), yb = CLIMB_F(fabs)(ynew[i]);
             error_terms(&ws->k[0][0], DTAR_NXA_MAX, i, &a5, &a3);
             sc = opt->atol + (ya > yb ? ya : yb) * opt->rtol;
             a5 /= sc;
@@ -324,7 +324,7 @@ static casadi_real rk_step(dtar_workspace* ws, const phase_info* ph, const casad
         }
         if (e5 == 0 && e3 == 0) return 0;
         denom = e5 + (casadi_real)0.01 * e3;
-        return fabs(h) * e5 / sqrt(denom * (casadi_real)n);
+        return CLIMB_F(fabs)(h) * e5 / CLIMB_F(sqrt)(denom * (casadi_real)n);
     }
 }
 
@@ -388,12 +388,12 @@ static void dense_eval(const dtar_workspace* ws, int n, const casadi_real* y, ca
 /* worst |lambda_t| - mu max(-lambda_n, 0) over the contacts (the wall pushes with -lambda) */
 static casadi_real friction_violation(dtar_workspace* ws, const phase_info* ph, const casadi_real* x,
                                       const casadi_real* p, casadi_real mu) {
-    casadi_real worst = (casadi_real)-HUGE_VAL;
+    casadi_real worst = -CLIMB_HUGE;
     int j;
     call1(ws, ph->contact, x, p, ws->nt, NULL);
     for (j = 0; j + 1 < ph->n_contact; j += 2) {
         casadi_real ln = ws->nt[j], lt = ws->nt[j + 1];
-        casadi_real v = fabs(lt) - mu * (-ln > 0 ? -ln : 0);
+        casadi_real v = CLIMB_F(fabs)(lt) - mu * (-ln > 0 ? -ln : 0);
         if (v > worst) worst = v;
     }
     return worst;
@@ -506,7 +506,7 @@ static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const ph
         err = rk_step(ws, ph, ws->y, h, ws->ynew, opt, 1);
         if (!(err <= 1) || !all_finite(ws->ynew, n)) {
             /* rejected (a non-finite trial state counts as a large error) */
-            casadi_real fac = isfinite(err) ? (casadi_real)0.9 * pow(err, (casadi_real)-0.125) : (casadi_real)0.2;
+            casadi_real fac = isfinite(err) ? (casadi_real)0.9 * CLIMB_F(pow)(err, (casadi_real)-0.125) : (casadi_real)0.2;
             h *= fac > (casadi_real)0.2 ? fac : (casadi_real)0.2;
             rejected = 1;
             ws->n_rejected++;
@@ -561,7 +561,7 @@ static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const ph
         }
         for (i = 0; i < ph->ng; i++) ws->g[i] = ws->gnew[i];
         {
-            casadi_real fac = err == 0 ? 10 : (casadi_real)0.9 * pow(err, (casadi_real)-0.125);
+            casadi_real fac = err == 0 ? 10 : (casadi_real)0.9 * CLIMB_F(pow)(err, (casadi_real)-0.125);
             if (fac > 10) fac = 10;
             if (rejected && fac > 1) fac = 1;
             h *= fac;
@@ -584,11 +584,11 @@ static int mass_positive_definite(dtar_workspace* ws, const phase_info* ph, cons
     int n = ph->nq, i, j, k, sweep;
     call1(ws, ph->mass, x, p, A, NULL);
     if (!all_finite(A, n * n)) return 0;
-    for (i = 0; i < n * n; i++) scale = fabs(A[i]) > scale ? fabs(A[i]) : scale;
+    for (i = 0; i < n * n; i++) scale = CLIMB_F(fabs)(A[i]) > scale ? CLIMB_F(fabs)(A[i]) : scale;
     if (scale < TINY) scale = TINY;
     for (i = 0; i < n; i++)
         for (j = 0; j < i; j++)
-            if (fabs(A[j * n + i] - A[i * n + j]) > (casadi_real)1e-9 * scale) return 0;
+            if (CLIMB_F(fabs)(A[j * n + i] - A[i * n + j]) > (casadi_real)1e-9 * scale) return 0;
     for (sweep = 0; sweep < 60; sweep++) {
         casadi_real off = 0, diag = 0;
         for (i = 0; i < n; i++)
@@ -602,8 +602,8 @@ static int mass_positive_definite(dtar_workspace* ws, const phase_info* ph, cons
                 casadi_real apq = A[j * n + i], theta, t, c, s;
                 if (apq == 0) continue;
                 theta = (A[j * n + j] - A[i * n + i]) / (2 * apq);
-                t = (theta >= 0 ? 1 : -1) / (fabs(theta) + sqrt(theta * theta + 1));
-                c = 1 / sqrt(t * t + 1);
+                t = (theta >= 0 ? 1 : -1) / (CLIMB_F(fabs)(theta) + CLIMB_F(sqrt)(theta * theta + 1));
+                c = 1 / CLIMB_F(sqrt)(t * t + 1);
                 s = t * c;
                 for (k = 0; k < n; k++) {     /* columns i, j of A J */
                     casadi_real aki = A[i * n + k], akj = A[j * n + k];
@@ -622,7 +622,7 @@ static int mass_positive_definite(dtar_workspace* ws, const phase_info* ph, cons
         if (A[i * n + i] < lmin) lmin = A[i * n + i];
         if (A[i * n + i] > lmax) lmax = A[i * n + i];
     }
-    tiny = (casadi_real)1e-12 * (fabs(lmax) > TINY ? fabs(lmax) : TINY);
+    tiny = (casadi_real)1e-12 * (CLIMB_F(fabs)(lmax) > TINY ? CLIMB_F(fabs)(lmax) : TINY);
     return lmin > tiny;
 }
 

@@ -28,6 +28,27 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
+/* the real type's math: CLIMB_F(sin)(x) is sinf(x) for casadi_real = float, sin(x) for
+ * double; CLIMB_R(0.5) is 0.5f or 0.5 (no double arithmetic in the float build) */
+#ifndef CLIMB_REAL_MATH
+#define CLIMB_REAL_MATH
+#define CLIMB_REAL_KIND_float 1
+#define CLIMB_REAL_KIND_double 2
+#define CLIMB_REAL_KIND_PASTE_(r) CLIMB_REAL_KIND_##r
+#define CLIMB_REAL_KIND_(r) CLIMB_REAL_KIND_PASTE_(r)
+#if CLIMB_REAL_KIND_(casadi_real) == 1
+#define CLIMB_F(fn) fn##f
+#define CLIMB_R(lit) lit##f
+#define CLIMB_HUGE HUGE_VALF
+#elif CLIMB_REAL_KIND_(casadi_real) == 2
+#define CLIMB_F(fn) fn
+#define CLIMB_R(lit) lit
+#define CLIMB_HUGE HUGE_VAL
+#else
+#error "casadi_real must be float or double"
+#endif
+#endif
+
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
@@ -194,7 +215,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1=arg[1][10];
   a2=arg[0][0];
   a1=(a1+a2);
-  a1=sin(a1);
+  a1=CLIMB_F(sin)(a1);
   a0=(a0*a1);
   a1=arg[1][14];
   a0=(a0-a1);
@@ -298,7 +319,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)w;
   (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[1][9];
   a2=arg[1][6];
@@ -308,7 +329,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a4=arg[1][10];
   a5=arg[0][0];
   a4=(a4+a5);
-  a4=cos(a4);
+  a4=CLIMB_F(cos)(a4);
   a3=(a3*a4);
   a4=arg[1][11];
   a1=casadi_sq(a1);
@@ -317,7 +338,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a3=(a3/a4);
   a3=(-a3);
   if (res[0]!=0) res[0][1]=a3;
-  a3=1.;
+  a3=CLIMB_R(1.);
   if (res[0]!=0) res[0][2]=a3;
   if (res[0]!=0) res[0][3]=a0;
   return 0;
@@ -520,7 +541,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
@@ -624,7 +645,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1=arg[1][10];
   a2=arg[0][0];
   a1=(a1+a2);
-  a1=sin(a1);
+  a1=CLIMB_F(sin)(a1);
   a0=(a0*a1);
   a1=arg[1][14];
   a0=(a0-a1);
@@ -632,7 +653,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=(a0/a1);
   a0=(-a0);
   if (res[0]!=0) res[0][1]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[1]!=0) res[1][0]=a0;
   return 0;
 }
@@ -733,9 +754,9 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)mem;
   casadi_real a0, a1;
   a0=arg[0][8];
-  a1=(1./a0);
+  a1=(CLIMB_R(1.)/a0);
   if (res[0]!=0) res[0][0]=a1;
-  a1=200.;
+  a1=CLIMB_R(200.);
   a1=(a1/a0);
   if (res[0]!=0) res[0][1]=a1;
   return 0;

@@ -28,6 +28,27 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
+/* the real type's math: CLIMB_F(sin)(x) is sinf(x) for casadi_real = float, sin(x) for
+ * double; CLIMB_R(0.5) is 0.5f or 0.5 (no double arithmetic in the float build) */
+#ifndef CLIMB_REAL_MATH
+#define CLIMB_REAL_MATH
+#define CLIMB_REAL_KIND_float 1
+#define CLIMB_REAL_KIND_double 2
+#define CLIMB_REAL_KIND_PASTE_(r) CLIMB_REAL_KIND_##r
+#define CLIMB_REAL_KIND_(r) CLIMB_REAL_KIND_PASTE_(r)
+#if CLIMB_REAL_KIND_(casadi_real) == 1
+#define CLIMB_F(fn) fn##f
+#define CLIMB_R(lit) lit##f
+#define CLIMB_HUGE HUGE_VALF
+#elif CLIMB_REAL_KIND_(casadi_real) == 2
+#define CLIMB_F(fn) fn
+#define CLIMB_R(lit) lit
+#define CLIMB_HUGE HUGE_VAL
+#else
+#error "casadi_real must be float or double"
+#endif
+#endif
+
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
@@ -115,7 +136,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=arg[0][4];
   a0=(-a0);
   if (res[0]!=0) res[0][0]=a0;
-  a0=-5.0000000000000000e-01;
+  a0=-CLIMB_R(5.0000000000000000e-01);
   a1=arg[0][2];
   a0=(a0*a1);
   if (res[0]!=0) res[0][1]=a0;
@@ -123,7 +144,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1=arg[0][8];
   a0=(a0*a1);
   a1=arg[0][7];
-  a1=cos(a1);
+  a1=CLIMB_F(cos)(a1);
   a0=(a0*a1);
   if (res[0]!=0) res[0][2]=a0;
   return 0;
@@ -224,7 +245,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0][3];
   if (res[0]!=0) res[0][1]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][2]=a0;
   a0=arg[1][10];
   if (res[0]!=0) res[0][3]=a0;
@@ -325,7 +346,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)w;
   (void)mem;
   casadi_real a0, a1;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
@@ -334,7 +355,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][5]=a0;
   if (res[0]!=0) res[0][6]=a0;
   if (res[0]!=0) res[0][7]=a0;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[0]!=0) res[0][8]=a1;
   if (res[0]!=0) res[0][9]=a0;
   if (res[0]!=0) res[0][10]=a0;
@@ -441,7 +462,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a0, a1;
   a0=arg[1][0];
   if (res[0]!=0) res[0][0]=a0;
-  a1=0.;
+  a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a1;
   if (res[0]!=0) res[0][2]=a1;
   if (res[0]!=0) res[0][3]=a0;
@@ -541,7 +562,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)w;
   (void)mem;
   casadi_real a0, a1, a2, a3, a4;
-  a0=-5.0000000000000000e-01;
+  a0=-CLIMB_R(5.0000000000000000e-01);
   a1=arg[1][2];
   a0=(a0*a1);
   a1=arg[0][0];
@@ -550,7 +571,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a4=arg[1][8];
   a3=(a3*a4);
   a4=arg[1][7];
-  a4=cos(a4);
+  a4=CLIMB_F(cos)(a4);
   a3=(a3*a4);
   a2=(a2+a3);
   if (res[0]!=0) res[0][0]=a2;
@@ -657,7 +678,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0][3];
   if (res[0]!=0) res[0][1]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][2]=a0;
   a0=arg[1][10];
   if (res[0]!=0) res[0][3]=a0;
@@ -771,9 +792,9 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=arg[0][1];
   a1=arg[0][4];
   a0=(a0/a1);
-  a0=sqrt(a0);
+  a0=CLIMB_F(sqrt)(a0);
   if (res[0]!=0) res[0][0]=a0;
-  a1=40.;
+  a1=CLIMB_R(40.);
   a1=(a1*a0);
   if (res[0]!=0) res[0][1]=a1;
   return 0;
@@ -878,10 +899,10 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=arg[0][0];
   a0=(a0*a2);
   if (res[0]!=0) res[0][1]=a0;
-  a0=2.;
+  a0=CLIMB_R(2.);
   a0=(a0*a2);
   if (res[0]!=0) res[0][2]=a0;
-  a0=5.0000000000000003e-02;
+  a0=CLIMB_R(5.0000000000000003e-02);
   a0=(a0*a1);
   if (res[0]!=0) res[0][3]=a0;
   return 0;
@@ -992,7 +1013,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=(a2+a3);
   a3=arg[1][11];
   a5=arg[0][1];
-  a6=sin(a5);
+  a6=CLIMB_F(sin)(a5);
   a6=(a3*a6);
   a2=(a2+a6);
   a6=arg[1][0];
@@ -1011,7 +1032,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a7=(a7*a8);
   a2=(a2+a7);
   a3=(a3*a4);
-  a5=cos(a5);
+  a5=CLIMB_F(cos)(a5);
   a3=(a3*a5);
   a2=(a2+a3);
   a3=arg[1][12];
@@ -1023,7 +1044,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=(a2/a6);
   a2=(-a2);
   if (res[0]!=0) res[0][3]=a2;
-  a2=0.;
+  a2=CLIMB_R(0.);
   if (res[0]!=0) res[0][4]=a2;
   if (res[0]!=0) res[0][5]=a2;
   return 0;
@@ -1123,7 +1144,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
-  a00=0.;
+  a00=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
   a01=arg[1][3];
@@ -1141,13 +1162,13 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a05+a05);
   a07=(a04*a06);
   a08=arg[0][1];
-  a09=cos(a08);
+  a09=CLIMB_F(cos)(a08);
   a10=arg[1][4];
   a10=(a10*a02);
   a11=(a09*a10);
   a07=(a07+a11);
   a11=arg[0][2];
-  a12=2.;
+  a12=CLIMB_R(2.);
   a12=(a12*a02);
   a13=(a12*a03);
   a14=(a11*a13);
@@ -1180,13 +1201,13 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10/a02);
   a10=(-a10);
   if (res[0]!=0) res[0][8]=a10;
-  a08=sin(a08);
+  a08=CLIMB_F(sin)(a08);
   a04=(a04*a08);
   a04=(a04/a15);
   if (res[0]!=0) res[0][9]=a04;
   if (res[0]!=0) res[0][10]=a00;
   if (res[0]!=0) res[0][11]=a00;
-  a04=1.;
+  a04=CLIMB_R(1.);
   if (res[0]!=0) res[0][12]=a04;
   if (res[0]!=0) res[0][13]=a00;
   a08=arg[1][5];
@@ -1325,7 +1346,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a0, a1;
   a0=arg[1][0];
   if (res[0]!=0) res[0][0]=a0;
-  a1=0.;
+  a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a1;
   if (res[0]!=0) res[0][2]=a1;
   a1=arg[0][0];
@@ -1428,7 +1449,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0, a1, a2;
-  a0=5.0000000000000003e-02;
+  a0=CLIMB_R(5.0000000000000003e-02);
   a1=arg[1][1];
   a0=(a0*a1);
   a2=arg[0][0];
@@ -1546,7 +1567,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a2+a3);
   a3=arg[1][11];
   a5=arg[0][1];
-  a6=sin(a5);
+  a6=CLIMB_F(sin)(a5);
   a6=(a3*a6);
   a2=(a2+a6);
   a6=arg[1][0];
@@ -1565,7 +1586,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a7=(a7*a8);
   a2=(a2+a7);
   a3=(a3*a4);
-  a5=cos(a5);
+  a5=CLIMB_F(cos)(a5);
   a3=(a3*a5);
   a2=(a2+a3);
   a3=arg[1][12];
@@ -1577,7 +1598,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a2/a6);
   a2=(-a2);
   if (res[0]!=0) res[0][3]=a2;
-  a2=0.;
+  a2=CLIMB_R(0.);
   if (res[0]!=0) res[0][4]=a2;
   if (res[0]!=0) res[0][5]=a2;
   a2=arg[1][13];
@@ -1687,13 +1708,13 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=arg[0][0];
   a1=arg[0][3];
   a0=(a0/a1);
-  a0=sqrt(a0);
+  a0=CLIMB_F(sqrt)(a0);
   if (res[0]!=0) res[0][0]=a0;
-  a0=40.;
+  a0=CLIMB_R(40.);
   a1=arg[0][1];
   a2=arg[0][4];
   a1=(a1/a2);
-  a1=sqrt(a1);
+  a1=CLIMB_F(sqrt)(a1);
   a0=(a0*a1);
   if (res[0]!=0) res[0][1]=a0;
   return 0;
@@ -1794,7 +1815,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a1=arg[0][2];
   a0=(a0*a1);
   a1=arg[0][1];
-  a2=cos(a1);
+  a2=CLIMB_F(cos)(a1);
   a3=(a0*a2);
   a4=arg[1][3];
   a5=arg[1][1];
@@ -1809,7 +1830,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a8=arg[0][3];
   a7=(a7*a8);
   a7=(a7/a6);
-  a1=sin(a1);
+  a1=CLIMB_F(sin)(a1);
   a9=(a7*a1);
   a3=(a3-a9);
   a9=arg[1][9];
@@ -1925,9 +1946,9 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=-1.;
+  a0=-CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
@@ -2030,9 +2051,9 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=-1.;
+  a0=-CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
@@ -2133,9 +2154,9 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=1.;
+  a0=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
@@ -2240,12 +2261,12 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=arg[0][4];
   a1=arg[0][0];
   a2=arg[0][1];
-  a3=cos(a2);
+  a3=CLIMB_F(cos)(a2);
   a4=(a1*a3);
   a0=(a0+a4);
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0][5];
-  a2=sin(a2);
+  a2=CLIMB_F(sin)(a2);
   a4=(a1*a2);
   a0=(a0+a4);
   if (res[0]!=0) res[0][1]=a0;
@@ -2357,9 +2378,9 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=arg[0][1];
-  a1=cos(a0);
+  a1=CLIMB_F(cos)(a0);
   if (res[0]!=0) res[0][0]=a1;
-  a0=sin(a0);
+  a0=CLIMB_F(sin)(a0);
   if (res[0]!=0) res[0][1]=a0;
   a2=arg[0][3];
   a3=(a0*a2);
@@ -2384,7 +2405,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a2*a0);
   a4=(a4-a2);
   if (res[0]!=0) res[0][7]=a4;
-  a4=0.;
+  a4=CLIMB_R(0.);
   if (res[0]!=0) res[0][8]=a4;
   if (res[0]!=0) res[0][9]=a4;
   if (res[0]!=0) res[0][10]=a1;
@@ -2396,7 +2417,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][14]=a0;
   a1=(a1*a3);
   if (res[0]!=0) res[0][15]=a1;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[0]!=0) res[0][16]=a1;
   if (res[0]!=0) res[0][17]=a4;
   if (res[0]!=0) res[0][18]=a4;
@@ -2502,9 +2523,9 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=1.;
+  a0=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
@@ -2611,10 +2632,10 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a3=arg[1][7];
   if (res[0]!=0) res[0][1]=a3;
   a4=arg[0][3];
-  a5=sin(a3);
+  a5=CLIMB_F(sin)(a3);
   a6=(a4*a5);
   a7=arg[0][2];
-  a3=cos(a3);
+  a3=CLIMB_F(cos)(a3);
   a8=(a7*a3);
   a6=(a6-a8);
   if (res[0]!=0) res[0][2]=a6;
@@ -2626,7 +2647,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a4=(a4*a3);
   a7=(a7+a4);
   if (res[0]!=0) res[0][3]=a7;
-  a7=-5.0000000000000000e-01;
+  a7=-CLIMB_R(5.0000000000000000e-01);
   a4=arg[1][2];
   a7=(a7*a4);
   if (res[0]!=0) res[0][4]=a7;
@@ -2730,7 +2751,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0, a1, a2, a3, a4;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
@@ -2742,17 +2763,17 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][8]=a0;
   if (res[0]!=0) res[0][9]=a0;
   if (res[0]!=0) res[0][10]=a0;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[0]!=0) res[0][11]=a1;
   if (res[0]!=0) res[0][12]=a0;
   if (res[0]!=0) res[0][13]=a0;
   a1=arg[1][7];
-  a2=cos(a1);
+  a2=CLIMB_F(cos)(a1);
   a3=(-a2);
   if (res[0]!=0) res[0][14]=a3;
-  a1=sin(a1);
+  a1=CLIMB_F(sin)(a1);
   a3=arg[1][8];
-  a3=(1./a3);
+  a3=(CLIMB_R(1.)/a3);
   a4=arg[1][1];
   a3=(a3/a4);
   a4=(a1*a3);
@@ -2868,10 +2889,10 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[1][7];
   if (res[0]!=0) res[0][1]=a1;
-  a2=cos(a1);
+  a2=CLIMB_F(cos)(a1);
   a3=(a0*a2);
   a4=(a2*a3);
-  a1=sin(a1);
+  a1=CLIMB_F(sin)(a1);
   a0=(a0*a1);
   a5=(a0*a1);
   a4=(a4+a5);
@@ -2889,13 +2910,13 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a5=(a1*a5);
   a8=(a8-a5);
   if (res[0]!=0) res[0][3]=a8;
-  a8=-5.0000000000000000e-01;
+  a8=-CLIMB_R(5.0000000000000000e-01);
   a5=arg[1][2];
   a8=(a8*a5);
   if (res[0]!=0) res[0][4]=a8;
   a0=(-a0);
   if (res[0]!=0) res[0][5]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[1]!=0) res[1][0]=a0;
   if (res[1]!=0) res[1][1]=a0;
   if (res[1]!=0) res[1][2]=a3;
@@ -3009,12 +3030,12 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=arg[0][2];
   a1=arg[0][1];
-  a2=cos(a1);
+  a2=CLIMB_F(cos)(a1);
   a3=(a0*a2);
   a4=arg[0][3];
   a5=arg[0][0];
   a6=(a4*a5);
-  a1=sin(a1);
+  a1=CLIMB_F(sin)(a1);
   a7=(a6*a1);
   a3=(a3-a7);
   if (res[0]!=0) res[0][0]=a3;
@@ -3037,7 +3058,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][6]=a1;
   a2=(a2*a5);
   if (res[1]!=0) res[1][7]=a2;
-  a2=0.;
+  a2=CLIMB_R(0.);
   if (res[1]!=0) res[1][8]=a2;
   if (res[1]!=0) res[1][9]=a2;
   if (res[1]!=0) res[1][10]=a2;

@@ -357,7 +357,7 @@ static casadi_real rk_step(slip_hopper_workspace* ws, const phase_info* ph, cons
         casadi_real e5 = 0, e3 = 0, denom;
         for (i = 0; i < n; i++) {
             casadi_real a5, a3, sc;
-            casadi_real ya = fabs(y[i]), yb = fabs(ynew[i]);
+            casadi_real ya = CLIMB_F(fabs)(y[i]), yb = CLIMB_F(fabs)(ynew[i]);
             error_terms(&ws->k[0][0], SLIP_HOPPER_NXA_MAX, i, &a5, &a3);
             sc = opt->atol + (ya > yb ? ya : yb) * opt->rtol;
             a5 /= sc;
@@ -367,7 +367,7 @@ static casadi_real rk_step(slip_hopper_workspace* ws, const phase_info* ph, cons
         }
         if (e5 == 0 && e3 == 0) return 0;
         denom = e5 + (casadi_real)0.01 * e3;
-        return fabs(h) * e5 / sqrt(denom * (casadi_real)n);
+        return CLIMB_F(fabs)(h) * e5 / CLIMB_F(sqrt)(denom * (casadi_real)n);
     }
 }
 
@@ -440,7 +440,7 @@ static casadi_real locate(slip_hopper_workspace* ws, const phase_info* ph, const
         dense_eval(ws, ph->nxa, y, c, ws->ytmp);
         call1(ws, ph->guards, ws->ytmp, p, ws->gtmp, NULL);
         fc = ws->gtmp[li];
-        if (fc == 0 || fabs(c - c_prev) <= (casadi_real)1e-15 || b - a <= (casadi_real)1e-14) break;
+        if (fc == 0 || CLIMB_F(fabs)(c - c_prev) <= (casadi_real)1e-15 || b - a <= (casadi_real)1e-14) break;
         c_prev = c;
         if ((fc > 0) == (fb > 0)) {
             b = c;
@@ -460,12 +460,12 @@ static casadi_real locate(slip_hopper_workspace* ws, const phase_info* ph, const
 /* worst |lambda_t| - mu max(-lambda_n, 0) over the contacts (the wall pushes with -lambda) */
 static casadi_real friction_violation(slip_hopper_workspace* ws, const phase_info* ph, const casadi_real* x,
                                       const casadi_real* p, casadi_real mu) {
-    casadi_real worst = (casadi_real)-HUGE_VAL;
+    casadi_real worst = -CLIMB_HUGE;
     int j;
     call1(ws, ph->contact, x, p, ws->nt, NULL);
     for (j = 0; j + 1 < ph->n_contact; j += 2) {
         casadi_real ln = ws->nt[j], lt = ws->nt[j + 1];
-        casadi_real v = fabs(lt) - mu * (-ln > 0 ? -ln : 0);
+        casadi_real v = CLIMB_F(fabs)(lt) - mu * (-ln > 0 ? -ln : 0);
         if (v > worst) worst = v;
     }
     return worst;
@@ -495,7 +495,7 @@ static void entry_guards(slip_hopper_workspace* ws, const phase_info* ph, const 
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
         int lenient = !strict_entry && G->at_entry >= 0 && G->direction * ws->g[i] >= 0;
         if ((ph->guard_ids[i] == disarm || lenient) && G->direction != 0) {
-            casadi_real a = fabs(ws->g[i]);
+            casadi_real a = CLIMB_F(fabs)(ws->g[i]);
             ws->g[i] = G->direction * (a > TINY ? a : TINY);
         }
     }
@@ -591,7 +591,7 @@ static phase_end run_phase(slip_hopper_workspace* ws, const slip_hopper_options*
         err = rk_step(ws, ph, ws->y, h, ws->ynew, opt, 1);
         if (!(err <= 1) || !all_finite(ws->ynew, n)) {
             /* rejected (a non-finite trial state counts as a large error) */
-            casadi_real fac = isfinite(err) ? (casadi_real)0.9 * pow(err, (casadi_real)-0.125) : (casadi_real)0.2;
+            casadi_real fac = isfinite(err) ? (casadi_real)0.9 * CLIMB_F(pow)(err, (casadi_real)-0.125) : (casadi_real)0.2;
             h *= fac > (casadi_real)0.2 ? fac : (casadi_real)0.2;
             rejected = 1;
             ws->n_rejected++;
@@ -646,7 +646,7 @@ static phase_end run_phase(slip_hopper_workspace* ws, const slip_hopper_options*
                         for (q = 0; q < ph->nx; q++) gd += ws->dg[q] * ws->k[12][q];
                         if (gd == 0 || !isfinite(gd)) break;
                         delta = ws->gnew[which] / gd;
-                        if (!(fabs(delta) > eps * (t + d)) || !(d - delta > 0)) break;
+                        if (!(CLIMB_F(fabs)(delta) > eps * (t + d)) || !(d - delta > 0)) break;
                         d -= delta;
                         rk_step(ws, ph, ws->y, d, ws->ynew, opt, 0);
                     }
@@ -676,7 +676,7 @@ static phase_end run_phase(slip_hopper_workspace* ws, const slip_hopper_options*
         }
         for (i = 0; i < ph->ng; i++) ws->g[i] = ws->gnew[i];
         {
-            casadi_real fac = err == 0 ? 10 : (casadi_real)0.9 * pow(err, (casadi_real)-0.125);
+            casadi_real fac = err == 0 ? 10 : (casadi_real)0.9 * CLIMB_F(pow)(err, (casadi_real)-0.125);
             if (fac > 10) fac = 10;
             if (rejected && fac > 1) fac = 1;
             h *= fac;
@@ -699,11 +699,11 @@ static int mass_positive_definite(slip_hopper_workspace* ws, const phase_info* p
     int n = ph->nq, i, j, k, sweep;
     call1(ws, ph->mass, x, p, A, NULL);
     if (!all_finite(A, n * n)) return 0;
-    for (i = 0; i < n * n; i++) scale = fabs(A[i]) > scale ? fabs(A[i]) : scale;
+    for (i = 0; i < n * n; i++) scale = CLIMB_F(fabs)(A[i]) > scale ? CLIMB_F(fabs)(A[i]) : scale;
     if (scale < TINY) scale = TINY;
     for (i = 0; i < n; i++)
         for (j = 0; j < i; j++)
-            if (fabs(A[j * n + i] - A[i * n + j]) > (casadi_real)1e-9 * scale) return 0;
+            if (CLIMB_F(fabs)(A[j * n + i] - A[i * n + j]) > (casadi_real)1e-9 * scale) return 0;
     for (sweep = 0; sweep < 60; sweep++) {
         casadi_real off = 0, diag = 0;
         for (i = 0; i < n; i++)
@@ -717,8 +717,8 @@ static int mass_positive_definite(slip_hopper_workspace* ws, const phase_info* p
                 casadi_real apq = A[j * n + i], theta, t, c, s;
                 if (apq == 0) continue;
                 theta = (A[j * n + j] - A[i * n + i]) / (2 * apq);
-                t = (theta >= 0 ? 1 : -1) / (fabs(theta) + sqrt(theta * theta + 1));
-                c = 1 / sqrt(t * t + 1);
+                t = (theta >= 0 ? 1 : -1) / (CLIMB_F(fabs)(theta) + CLIMB_F(sqrt)(theta * theta + 1));
+                c = 1 / CLIMB_F(sqrt)(t * t + 1);
                 s = t * c;
                 for (k = 0; k < n; k++) {     /* columns i, j of A J */
                     casadi_real aki = A[i * n + k], akj = A[j * n + k];
@@ -737,7 +737,7 @@ static int mass_positive_definite(slip_hopper_workspace* ws, const phase_info* p
         if (A[i * n + i] < lmin) lmin = A[i * n + i];
         if (A[i * n + i] > lmax) lmax = A[i * n + i];
     }
-    tiny = (casadi_real)1e-12 * (fabs(lmax) > TINY ? fabs(lmax) : TINY);
+    tiny = (casadi_real)1e-12 * (CLIMB_F(fabs)(lmax) > TINY ? CLIMB_F(fabs)(lmax) : TINY);
     return lmin > tiny;
 }
 
@@ -764,7 +764,7 @@ static void log_event(slip_hopper_workspace* ws, casadi_real t, int guard, int p
 
 static casadi_real wrap_period(casadi_real v) {
     /* numpy.mod(v, PERIOD): the result has the sign of PERIOD */
-    casadi_real r = fmod(v, PERIOD);
+    casadi_real r = CLIMB_F(fmod)(v, PERIOD);
     if (r < 0) r += PERIOD;
     return r;
 }
@@ -872,7 +872,7 @@ static int simulate_impl(slip_hopper_workspace* ws, const slip_hopper_options* o
                     nf += ws->k[12][q] * ws->k[12][q];
                     ng += ws->dg[q] * ws->dg[q];
                 }
-                if (fabs(denom) < (casadi_real)1e-14 * (sqrt(nf) * sqrt(ng) + TINY)) {
+                if (CLIMB_F(fabs)(denom) < (casadi_real)1e-14 * (CLIMB_F(sqrt)(nf) * CLIMB_F(sqrt)(ng) + TINY)) {
                     log_event(ws, t, gid, cur, -1, SLIP_HOPPER_GRAZING_EVENT, ws->y, NULL, work);
                     return SLIP_HOPPER_GRAZING_EVENT;
                 }

@@ -20,6 +20,26 @@ extern "C" {
 #ifndef casadi_int
 #define casadi_int long long int
 #endif
+/* the real type's math: CLIMB_F(sin)(x) is sinf(x) for casadi_real = float, sin(x) for
+ * double; CLIMB_R(0.5) is 0.5f or 0.5 (no double arithmetic in the float build) */
+#ifndef CLIMB_REAL_MATH
+#define CLIMB_REAL_MATH
+#define CLIMB_REAL_KIND_float 1
+#define CLIMB_REAL_KIND_double 2
+#define CLIMB_REAL_KIND_PASTE_(r) CLIMB_REAL_KIND_##r
+#define CLIMB_REAL_KIND_(r) CLIMB_REAL_KIND_PASTE_(r)
+#if CLIMB_REAL_KIND_(casadi_real) == 1
+#define CLIMB_F(fn) fn##f
+#define CLIMB_R(lit) lit##f
+#define CLIMB_HUGE HUGE_VALF
+#elif CLIMB_REAL_KIND_(casadi_real) == 2
+#define CLIMB_F(fn) fn
+#define CLIMB_R(lit) lit
+#define CLIMB_HUGE HUGE_VAL
+#else
+#error "casadi_real must be float or double"
+#endif
+#endif
 
 #define SLIP_HOPPER_ENGINE_VERSION 2
 #define SLIP_HOPPER_NP 7

@@ -28,6 +28,27 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
+/* the real type's math: CLIMB_F(sin)(x) is sinf(x) for casadi_real = float, sin(x) for
+ * double; CLIMB_R(0.5) is 0.5f or 0.5 (no double arithmetic in the float build) */
+#ifndef CLIMB_REAL_MATH
+#define CLIMB_REAL_MATH
+#define CLIMB_REAL_KIND_float 1
+#define CLIMB_REAL_KIND_double 2
+#define CLIMB_REAL_KIND_PASTE_(r) CLIMB_REAL_KIND_##r
+#define CLIMB_REAL_KIND_(r) CLIMB_REAL_KIND_PASTE_(r)
+#if CLIMB_REAL_KIND_(casadi_real) == 1
+#define CLIMB_F(fn) fn##f
+#define CLIMB_R(lit) lit##f
+#define CLIMB_HUGE HUGE_VALF
+#elif CLIMB_REAL_KIND_(casadi_real) == 2
+#define CLIMB_F(fn) fn
+#define CLIMB_R(lit) lit
+#define CLIMB_HUGE HUGE_VAL
+#else
+#error "casadi_real must be float or double"
+#endif
+#endif
+
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
@@ -118,7 +139,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0][1];
   a1=arg[0][4];
-  a1=sin(a1);
+  a1=CLIMB_F(sin)(a1);
   a0=(a0*a1);
   if (res[0]!=0) res[0][1]=a0;
   return 0;
@@ -219,7 +240,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0][3];
   if (res[0]!=0) res[0][1]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][2]=a0;
   a0=arg[1][7];
   if (res[0]!=0) res[0][3]=a0;
@@ -320,7 +341,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)w;
   (void)mem;
   casadi_real a0, a1;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
@@ -329,7 +350,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][5]=a0;
   if (res[0]!=0) res[0][6]=a0;
   if (res[0]!=0) res[0][7]=a0;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[0]!=0) res[0][8]=a1;
   if (res[0]!=0) res[0][9]=a0;
   if (res[0]!=0) res[0][10]=a0;
@@ -436,7 +457,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a0, a1;
   a0=arg[1][0];
   if (res[0]!=0) res[0][0]=a0;
-  a1=0.;
+  a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a1;
   if (res[0]!=0) res[0][2]=a1;
   if (res[0]!=0) res[0][3]=a0;
@@ -543,7 +564,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=(a0-a1);
   a1=arg[1][1];
   a2=arg[1][4];
-  a2=sin(a2);
+  a2=CLIMB_F(sin)(a2);
   a1=(a1*a2);
   a0=(a0+a1);
   if (res[0]!=0) res[0][1]=a0;
@@ -647,7 +668,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0][3];
   if (res[0]!=0) res[0][1]=a0;
-  a1=0.;
+  a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][2]=a1;
   a1=arg[1][7];
   if (res[0]!=0) res[0][3]=a1;
@@ -759,9 +780,9 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=arg[0][1];
   a1=arg[0][3];
   a0=(a0/a1);
-  a0=sqrt(a0);
+  a0=CLIMB_F(sqrt)(a0);
   if (res[0]!=0) res[0][0]=a0;
-  a1=40.;
+  a1=CLIMB_R(40.);
   a1=(a1*a0);
   if (res[0]!=0) res[0][1]=a1;
   return 0;
@@ -866,7 +887,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1=arg[0][0];
   a0=(a0*a1);
   if (res[0]!=0) res[0][1]=a0;
-  a0=2.;
+  a0=CLIMB_R(2.);
   a0=(a0*a1);
   if (res[0]!=0) res[0][2]=a0;
   return 0;
@@ -974,7 +995,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=(a2-a4);
   a4=arg[1][8];
   a5=arg[0][1];
-  a6=sin(a5);
+  a6=CLIMB_F(sin)(a5);
   a6=(a4*a6);
   a2=(a2+a6);
   a6=arg[1][0];
@@ -986,7 +1007,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=(-a2);
   if (res[0]!=0) res[0][2]=a2;
   a4=(a4*a3);
-  a5=cos(a5);
+  a5=CLIMB_F(cos)(a5);
   a4=(a4*a5);
   a5=arg[1][9];
   a5=(a5*a1);
@@ -998,7 +1019,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a4=(a4/a6);
   a4=(-a4);
   if (res[0]!=0) res[0][3]=a4;
-  a4=0.;
+  a4=CLIMB_R(0.);
   if (res[0]!=0) res[0][4]=a4;
   if (res[0]!=0) res[0][5]=a4;
   return 0;
@@ -1098,7 +1119,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
-  a00=0.;
+  a00=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
   a01=arg[1][2];
@@ -1111,12 +1132,12 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(-a01);
   if (res[0]!=0) res[0][2]=a01;
   a01=arg[0][1];
-  a04=cos(a01);
+  a04=CLIMB_F(cos)(a01);
   a05=arg[1][3];
   a05=(a05*a02);
   a06=(a04*a05);
   a07=arg[0][2];
-  a08=2.;
+  a08=CLIMB_R(2.);
   a08=(a08*a02);
   a09=(a08*a03);
   a10=(a07*a09);
@@ -1146,13 +1167,13 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05/a02);
   a05=(-a05);
   if (res[0]!=0) res[0][8]=a05;
-  a01=sin(a01);
+  a01=CLIMB_F(sin)(a01);
   a12=(a12*a01);
   a12=(a12/a11);
   if (res[0]!=0) res[0][9]=a12;
   if (res[0]!=0) res[0][10]=a00;
   if (res[0]!=0) res[0][11]=a00;
-  a12=1.;
+  a12=CLIMB_R(1.);
   if (res[0]!=0) res[0][12]=a12;
   if (res[0]!=0) res[0][13]=a00;
   if (res[0]!=0) res[0][14]=a00;
@@ -1285,7 +1306,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a0, a1;
   a0=arg[1][0];
   if (res[0]!=0) res[0][0]=a0;
-  a1=0.;
+  a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a1;
   if (res[0]!=0) res[0][2]=a1;
   a1=arg[0][0];
@@ -1389,14 +1410,14 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)mem;
   casadi_real a0, a1, a2;
   a0=arg[0][1];
-  a1=sin(a0);
+  a1=CLIMB_F(sin)(a0);
   a1=(-a1);
   if (res[0]!=0) res[0][0]=a1;
   a1=arg[0][0];
   a2=arg[1][1];
   a1=(a1-a2);
   if (res[0]!=0) res[0][1]=a1;
-  a1=-1.5707963267948966e+00;
+  a1=-CLIMB_R(1.5707963267948966e+00);
   a1=(a1+a0);
   if (res[0]!=0) res[0][2]=a1;
   return 0;
@@ -1506,7 +1527,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a2-a4);
   a4=arg[1][8];
   a5=arg[0][1];
-  a6=sin(a5);
+  a6=CLIMB_F(sin)(a5);
   a7=(a4*a6);
   a2=(a2+a7);
   a7=arg[1][0];
@@ -1518,7 +1539,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(-a2);
   if (res[0]!=0) res[0][2]=a2;
   a4=(a4*a3);
-  a2=cos(a5);
+  a2=CLIMB_F(cos)(a5);
   a4=(a4*a2);
   a2=arg[1][9];
   a2=(a2*a1);
@@ -1530,7 +1551,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a4=(a4/a7);
   a4=(-a4);
   if (res[0]!=0) res[0][3]=a4;
-  a4=0.;
+  a4=CLIMB_R(0.);
   if (res[0]!=0) res[0][4]=a4;
   if (res[0]!=0) res[0][5]=a4;
   a6=(-a6);
@@ -1538,7 +1559,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a6=arg[1][1];
   a3=(a3-a6);
   if (res[1]!=0) res[1][1]=a3;
-  a3=-1.5707963267948966e+00;
+  a3=-CLIMB_R(1.5707963267948966e+00);
   a3=(a3+a5);
   if (res[1]!=0) res[1][2]=a3;
   return 0;
@@ -1642,13 +1663,13 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=arg[0][0];
   a1=arg[0][2];
   a0=(a0/a1);
-  a0=sqrt(a0);
+  a0=CLIMB_F(sqrt)(a0);
   if (res[0]!=0) res[0][0]=a0;
-  a0=40.;
+  a0=CLIMB_R(40.);
   a1=arg[0][1];
   a2=arg[0][3];
   a1=(a1/a2);
-  a1=sqrt(a1);
+  a1=CLIMB_F(sqrt)(a1);
   a0=(a0*a1);
   if (res[0]!=0) res[0][1]=a0;
   return 0;
@@ -1749,14 +1770,14 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a1=arg[0][0];
   a1=(a0*a1);
   a2=arg[0][1];
-  a3=sin(a2);
+  a3=CLIMB_F(sin)(a2);
   a4=(a1*a3);
   a5=arg[1][1];
   a0=(a0*a5);
   a3=(a0*a3);
   a4=(a4-a3);
   if (res[0]!=0) res[0][0]=a4;
-  a2=cos(a2);
+  a2=CLIMB_F(cos)(a2);
   a0=(a0*a2);
   a1=(a1*a2);
   a0=(a0-a1);
@@ -1859,11 +1880,11 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
-  a0=1.;
+  a0=CLIMB_R(1.);
   if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
@@ -2066,9 +2087,9 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0, a1;
-  a0=1.;
+  a0=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a1=0.;
+  a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a1;
   if (res[0]!=0) res[0][2]=a1;
   if (res[0]!=0) res[0][3]=a1;
@@ -2180,10 +2201,10 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0, a1;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[0][1];
-  a1=cos(a1);
+  a1=CLIMB_F(cos)(a1);
   a1=(-a1);
   if (res[0]!=0) res[0][1]=a1;
   if (res[0]!=0) res[0][2]=a0;
@@ -2287,9 +2308,9 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=1.;
+  a0=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
@@ -2394,12 +2415,12 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=arg[0][4];
   a1=arg[0][0];
   a2=arg[0][1];
-  a3=cos(a2);
+  a3=CLIMB_F(cos)(a2);
   a4=(a1*a3);
   a0=(a0-a4);
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0][5];
-  a2=sin(a2);
+  a2=CLIMB_F(sin)(a2);
   a4=(a1*a2);
   a0=(a0+a4);
   if (res[0]!=0) res[0][1]=a0;
@@ -2511,10 +2532,10 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=arg[0][1];
-  a1=cos(a0);
+  a1=CLIMB_F(cos)(a0);
   a2=(-a1);
   if (res[0]!=0) res[0][0]=a2;
-  a0=sin(a0);
+  a0=CLIMB_F(sin)(a0);
   if (res[0]!=0) res[0][1]=a0;
   a3=arg[0][3];
   a4=(a0*a3);
@@ -2536,7 +2557,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a3=(a3*a0);
   a6=(a6-a3);
   if (res[0]!=0) res[0][7]=a6;
-  a6=0.;
+  a6=CLIMB_R(0.);
   if (res[0]!=0) res[0][8]=a6;
   if (res[0]!=0) res[0][9]=a6;
   if (res[0]!=0) res[0][10]=a2;
@@ -2547,7 +2568,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][14]=a0;
   a1=(a1*a4);
   if (res[0]!=0) res[0][15]=a1;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[0]!=0) res[0][16]=a1;
   if (res[0]!=0) res[0][17]=a6;
   if (res[0]!=0) res[0][18]=a6;
@@ -2653,9 +2674,9 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0, a1;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[0]!=0) res[0][1]=a1;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
@@ -2758,9 +2779,9 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0, a1;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
-  a1=-1.;
+  a1=-CLIMB_R(1.);
   if (res[0]!=0) res[0][1]=a1;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
@@ -2865,10 +2886,10 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a1=arg[1][4];
   if (res[0]!=0) res[0][1]=a1;
   a2=arg[0][3];
-  a3=sin(a1);
+  a3=CLIMB_F(sin)(a1);
   a4=(a2*a3);
   a5=arg[0][2];
-  a1=cos(a1);
+  a1=CLIMB_F(cos)(a1);
   a6=(a5*a1);
   a4=(a4-a6);
   if (res[0]!=0) res[0][2]=a4;
@@ -2980,12 +3001,12 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0, a1, a2, a3, a4;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[0]!=0) res[0][4]=a1;
   if (res[0]!=0) res[0][5]=a0;
   if (res[0]!=0) res[0][6]=a0;
@@ -2997,10 +3018,10 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][12]=a0;
   if (res[0]!=0) res[0][13]=a0;
   a1=arg[1][4];
-  a2=cos(a1);
+  a2=CLIMB_F(cos)(a1);
   a3=(-a2);
   if (res[0]!=0) res[0][14]=a3;
-  a1=sin(a1);
+  a1=CLIMB_F(sin)(a1);
   a3=arg[1][1];
   a4=(a1/a3);
   if (res[0]!=0) res[0][15]=a4;
@@ -3109,14 +3130,14 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[0][0];
   if (res[0]!=0) res[0][1]=a1;
-  a2=2.;
+  a2=CLIMB_R(2.);
   a3=arg[1][6];
   a2=(a2*a3);
-  a3=-2.;
+  a3=-CLIMB_R(2.);
   a4=arg[1][3];
   a3=(a3*a4);
   a4=arg[1][0];
@@ -3124,11 +3145,11 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a5=(a5*a1);
   a2=(a2+a5);
   a2=(a2/a4);
-  a2=sqrt(a2);
+  a2=CLIMB_F(sqrt)(a2);
   if (res[0]!=0) res[0][2]=a2;
   if (res[0]!=0) res[0][3]=a0;
   if (res[1]!=0) res[1][0]=a0;
-  a4=1.;
+  a4=CLIMB_R(1.);
   if (res[1]!=0) res[1][1]=a4;
   a2=(a2+a2);
   a3=(a3/a2);
@@ -3234,9 +3255,9 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a0, a1;
   a0=arg[0][1];
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[1]!=0) res[1][0]=a0;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[1]!=0) res[1][1]=a1;
   if (res[1]!=0) res[1][2]=a0;
   if (res[1]!=0) res[1][3]=a0;
