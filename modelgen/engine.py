@@ -22,7 +22,7 @@ import casadi as ca
 from .emit import _TEMPLATES as TEMPLATES, mark_unused_parameters
 from .sxrewrite import hoist_parameters, share_trigonometry
 
-ENGINE_VERSION = "2"
+ENGINE_VERSION = "3"
 
 # outcomes every engine has besides the model's own (guard outcomes, at-entry outcomes, timeouts)
 GENERIC_OUTCOMES = ["left_friction_cone", "integration_failed", "mass_matrix_not_positive_definite",
@@ -215,6 +215,10 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
                       "phase": phases.index(sd["phase"]), "ns": len(sd["state"]), "angle_index": ai,
                       "state": sd["state"]})
     nx_max = max(p["nx"] for p in ph_ctx)
+    # what the real-time stepper calls: a real-time-only build sizes its call buffers by these
+    rt_names = {f"{name}_e_{ph}_{k}" for ph in phases for k in ("pre", "f", "fg", "guards")}
+    rt_names |= {f"{name}_e_reset_{g}" for g in guards}
+    rt_fns = [f for f in fns if f.name() in rt_names]
     return {
         "name": name, "NAME": name.upper(), "version": ENGINE_VERSION,
         "np": len(desc["parameters"]), "params": [p["name"] for p in desc["parameters"]],
@@ -230,6 +234,8 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
         "period": repr(float(clock["period"])) if clock else "0.0",
         "sz_arg": max([f.sz_arg() for f in fns] + [2]), "sz_res": max([f.sz_res() for f in fns] + [2]),
         "sz_iw": max(f.sz_iw() for f in fns) + 1, "sz_w": max(f.sz_w() for f in fns) + 1,
+        "sz_arg_rt": max([f.sz_arg() for f in rt_fns] + [2]), "sz_res_rt": max([f.sz_res() for f in rt_fns] + [2]),
+        "sz_iw_rt": max(f.sz_iw() for f in rt_fns) + 1, "sz_w_rt": max(f.sz_w() for f in rt_fns) + 1,
         "fn_names": [f.name() for f in fns],
         "real_math": REAL_MATH,
     }

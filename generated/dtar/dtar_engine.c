@@ -175,14 +175,79 @@ static void error_terms(const casadi_real* K, int stride, int i, casadi_real* e5
           + (casadi_real)0.02265179219836082 * K[11 * stride + i];
 }
 
-/* dense output weights (rows 4..7 of the interpolant) */
-static const casadi_real RK_D[4][16] = {
-    {-8.428938276109013, 0.0, 0.0, 0.0, 0.0, 0.5667149535193777, -3.0689499459498917, 2.38466765651207, 2.117034582445028, -0.871391583777973, 2.2404374302607883, 0.6315787787694688, -0.08899033645133331, 18.148505520854727, -9.194632392478356, -4.436036387594894},
-    {10.427508642579134, 0.0, 0.0, 0.0, 0.0, 242.28349177525817, 165.20045171727028, -374.5467547226902, -22.113666853125306, 7.733432668472264, -30.674084731089398, -9.332130526430229, 15.697238121770845, -31.139403219565178, -9.35292435884448, 35.81684148639408},
-    {19.985053242002433, 0.0, 0.0, 0.0, 0.0, -387.0373087493518, -189.17813819516758, 527.8081592054236, -11.57390253995963, 6.8812326946963, -1.0006050966910838, 0.7777137798053443, -2.778205752353508, -60.19669523126412, 84.32040550667716, 11.99229113618279},
-    {-25.69393346270375, 0.0, 0.0, 0.0, 0.0, -154.18974869023643, -231.5293791760455, 357.6391179106141, 93.40532418362432, -37.45832313645163, 104.0996495089623, 29.8402934266605, -43.53345659001114, 96.32455395918828, -39.17726167561544, -149.72683625798564}};
+#ifndef DTAR_RT_ONLY
+/* rows 4..7 of the dense output of component i: sum_j D_rj K_j over the nonzero weights of
+ * scipy's dop853 D, written out and summed in the order of the table */
+static void dense_rows(const casadi_real* K, int stride, int i, casadi_real* rows) {
+    casadi_real acc;
+    acc = 0;
+    acc += (casadi_real)-8.428938276109013 * K[i];
+    acc += (casadi_real)0.5667149535193777 * K[5 * stride + i];
+    acc += (casadi_real)-3.0689499459498917 * K[6 * stride + i];
+    acc += (casadi_real)2.38466765651207 * K[7 * stride + i];
+    acc += (casadi_real)2.117034582445028 * K[8 * stride + i];
+    acc += (casadi_real)-0.871391583777973 * K[9 * stride + i];
+    acc += (casadi_real)2.2404374302607883 * K[10 * stride + i];
+    acc += (casadi_real)0.6315787787694688 * K[11 * stride + i];
+    acc += (casadi_real)-0.08899033645133331 * K[12 * stride + i];
+    acc += (casadi_real)18.148505520854727 * K[13 * stride + i];
+    acc += (casadi_real)-9.194632392478356 * K[14 * stride + i];
+    acc += (casadi_real)-4.436036387594894 * K[15 * stride + i];
+    rows[0] = acc;
+    acc = 0;
+    acc += (casadi_real)10.427508642579134 * K[i];
+    acc += (casadi_real)242.28349177525817 * K[5 * stride + i];
+    acc += (casadi_real)165.20045171727028 * K[6 * stride + i];
+    acc += (casadi_real)-374.5467547226902 * K[7 * stride + i];
+    acc += (casadi_real)-22.113666853125306 * K[8 * stride + i];
+    acc += (casadi_real)7.733432668472264 * K[9 * stride + i];
+    acc += (casadi_real)-30.674084731089398 * K[10 * stride + i];
+    acc += (casadi_real)-9.332130526430229 * K[11 * stride + i];
+    acc += (casadi_real)15.697238121770845 * K[12 * stride + i];
+    acc += (casadi_real)-31.139403219565178 * K[13 * stride + i];
+    acc += (casadi_real)-9.35292435884448 * K[14 * stride + i];
+    acc += (casadi_real)35.81684148639408 * K[15 * stride + i];
+    rows[1] = acc;
+    acc = 0;
+    acc += (casadi_real)19.985053242002433 * K[i];
+    acc += (casadi_real)-387.0373087493518 * K[5 * stride + i];
+    acc += (casadi_real)-189.17813819516758 * K[6 * stride + i];
+    acc += (casadi_real)527.8081592054236 * K[7 * stride + i];
+    acc += (casadi_real)-11.57390253995963 * K[8 * stride + i];
+    acc += (casadi_real)6.8812326946963 * K[9 * stride + i];
+    acc += (casadi_real)-1.0006050966910838 * K[10 * stride + i];
+    acc += (casadi_real)0.7777137798053443 * K[11 * stride + i];
+    acc += (casadi_real)-2.778205752353508 * K[12 * stride + i];
+    acc += (casadi_real)-60.19669523126412 * K[13 * stride + i];
+    acc += (casadi_real)84.32040550667716 * K[14 * stride + i];
+    acc += (casadi_real)11.99229113618279 * K[15 * stride + i];
+    rows[2] = acc;
+    acc = 0;
+    acc += (casadi_real)-25.69393346270375 * K[i];
+    acc += (casadi_real)-154.18974869023643 * K[5 * stride + i];
+    acc += (casadi_real)-231.5293791760455 * K[6 * stride + i];
+    acc += (casadi_real)357.6391179106141 * K[7 * stride + i];
+    acc += (casadi_real)93.40532418362432 * K[8 * stride + i];
+    acc += (casadi_real)-37.45832313645163 * K[9 * stride + i];
+    acc += (casadi_real)104.0996495089623 * K[10 * stride + i];
+    acc += (casadi_real)29.8402934266605 * K[11 * stride + i];
+    acc += (casadi_real)-43.53345659001114 * K[12 * stride + i];
+    acc += (casadi_real)96.32455395918828 * K[13 * stride + i];
+    acc += (casadi_real)-39.17726167561544 * K[14 * stride + i];
+    acc += (casadi_real)-149.72683625798564 * K[15 * stride + i];
+    rows[3] = acc;
+}
+#endif
 
 typedef int (*fn_t)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
+
+/* what only the map and simulate calls use: left out of a real-time-only build (so that a
+ * linker with --gc-sections drops those functions too) */
+#ifdef DTAR_RT_ONLY
+#define FULL_ONLY(fn) NULL
+#else
+#define FULL_ONLY(fn) fn
+#endif
 
 typedef struct {
     int nx, nxa, ng, has_work, clock_index, timeout, n_contact, nq;
@@ -192,8 +257,9 @@ typedef struct {
 
 static const phase_info PHASES[DTAR_N_PHASES] = {
     { 2, 2, 0, 0, -1, 1, 0, 1,
-      dtar_e_rotation_f, dtar_e_rotation_fg, dtar_e_rotation_jac, dtar_e_rotation_guards, dtar_e_rotation_times,
-      NULL, dtar_e_rotation_mass, dtar_e_rotation_pre,
+      dtar_e_rotation_f, dtar_e_rotation_fg, FULL_ONLY(dtar_e_rotation_jac), dtar_e_rotation_guards,
+      FULL_ONLY(dtar_e_rotation_times), NULL,
+      FULL_ONLY(dtar_e_rotation_mass), dtar_e_rotation_pre,
       { -1 } }
 };
 
@@ -244,8 +310,10 @@ const char* const dtar_phase_names[DTAR_N_PHASES] = {
 };
 const int dtar_phase_nx[DTAR_N_PHASES] = { 2 };
 
+#ifndef DTAR_RT_ONLY
 /* initial step: the phase's time scale over 12 (as planner.sim.integrate's fixed step) */
 static const casadi_real STEPS_PER_TIME_SCALE = 12.0;
+#endif
 /* a disarmed guard is moved just off its surface, to the side it fires from (hybrid.py: 1e-300) */
 #define TINY ((casadi_real)1e-300 > 0 ? (casadi_real)1e-300 : (casadi_real)1e-37)
 
@@ -302,8 +370,9 @@ static casadi_real rk_step(dtar_workspace* ws, const phase_info* ph, const casad
     int n = ph->nxa, s, i;
     for (i = 0; i < n; i++) ws->ystage[0][i] = y[i];
     for (s = 1; s < 12; s++) {
-        stage_combination(s, n, y, h, &ws->k[0][0], DTAR_NXA_MAX, ws->ystage[s]);
-        rhs(ws, ph, ws->ystage[s], ws->k[s]);
+        casadi_real* ys = ws->ystage[s % DTAR_N_STAGE_STATES];
+        stage_combination(s, n, y, h, &ws->k[0][0], DTAR_NXA_MAX, ys);
+        rhs(ws, ph, ys, ws->k[s]);
     }
     stage_combination(12, n, y, h, &ws->k[0][0], DTAR_NXA_MAX, ynew);
     /* f(ynew) (the next step's first stage) and the guards there, in one call */
@@ -328,6 +397,7 @@ static casadi_real rk_step(dtar_workspace* ws, const phase_info* ph, const casad
     }
 }
 
+#ifndef DTAR_RT_ONLY
 /* the variational equations on the stages of the last rk_step: Phinew = Phi + h sum b_j K_j,
  * K_s = J(ystage_s) (Phi + h sum_j a_sj K_j) */
 static void var_step(dtar_workspace* ws, const phase_info* ph, casadi_real h, const casadi_real* p, int ns) {
@@ -349,11 +419,14 @@ static void var_step(dtar_workspace* ws, const phase_info* ph, casadi_real h, co
     stage_combination(12, m, ws->Phi, h, &ws->Kphi[0][0], DTAR_NX_MAX * DTAR_NS_MAX, ws->Phinew);
     for (q = 0; q < m; q++) ws->Phi[q] = ws->Phinew[q];
 }
+#endif
 
+#ifndef DTAR_RT_ONLY   /* no guards: the dense output is for recording only */
 /* dense output of the accepted step y -> ynew of size h (3 more stages), as scipy's Dop853DenseOutput */
 static void dense_prepare(dtar_workspace* ws, const phase_info* ph, const casadi_real* y, const casadi_real* ynew,
                           casadi_real h) {
-    int n = ph->nxa, s, j, i, r;
+    int n = ph->nxa, s, i, r;
+    casadi_real rows[4];
     for (s = 13; s < 16; s++) {
         stage_combination(s, n, y, h, &ws->k[0][0], DTAR_NXA_MAX, ws->ytmp);
         rhs(ws, ph, ws->ytmp, ws->k[s]);
@@ -363,28 +436,38 @@ static void dense_prepare(dtar_workspace* ws, const phase_info* ph, const casadi
         ws->dense[0][i] = dy;
         ws->dense[1][i] = h * ws->k[0][i] - dy;
         ws->dense[2][i] = 2 * dy - h * (ws->k[12][i] + ws->k[0][i]);
-        for (r = 0; r < 4; r++) {
-            casadi_real acc = 0;
-            for (j = 0; j < 16; j++)
-                if (RK_D[r][j] != 0) acc += RK_D[r][j] * ws->k[j][i];
-            ws->dense[3 + r][i] = h * acc;
-        }
+        dense_rows(&ws->k[0][0], DTAR_NXA_MAX, i, rows);
+        for (r = 0; r < 4; r++) ws->dense[3 + r][i] = h * rows[r];
     }
 }
 
 static void dense_eval(const dtar_workspace* ws, int n, const casadi_real* y, casadi_real theta, casadi_real* out) {
-    int i, r;
+    casadi_real s = 1 - theta;
+    int i;
+    /* scipy's Dop853DenseOutput: the rows alternately times theta and 1 - theta, from the last */
     for (i = 0; i < n; i++) {
         casadi_real v = 0;
-        for (r = 0; r < 7; r++) {
-            v += ws->dense[6 - r][i];
-            v *= (r % 2 == 0) ? theta : (1 - theta);
-        }
+        v += ws->dense[6][i];
+        v *= theta;
+        v += ws->dense[5][i];
+        v *= s;
+        v += ws->dense[4][i];
+        v *= theta;
+        v += ws->dense[3][i];
+        v *= s;
+        v += ws->dense[2][i];
+        v *= theta;
+        v += ws->dense[1][i];
+        v *= s;
+        v += ws->dense[0][i];
+        v *= theta;
         out[i] = v + y[i];
     }
 }
+#endif
 
 
+#ifndef DTAR_RT_ONLY
 /* worst |lambda_t| - mu max(-lambda_n, 0) over the contacts (the wall pushes with -lambda) */
 static casadi_real friction_violation(dtar_workspace* ws, const phase_info* ph, const casadi_real* x,
                                       const casadi_real* p, casadi_real mu) {
@@ -412,6 +495,7 @@ static casadi_real locate_friction(dtar_workspace* ws, const phase_info* ph, con
     }
     return hi;
 }
+#endif
 
 /* guard values at a phase start, with a disarmed (or leniently entered) guard moved to the side it fires from */
 static void entry_guards(dtar_workspace* ws, const phase_info* ph, const casadi_real* x, const casadi_real* p,
@@ -424,6 +508,7 @@ static void entry_guards(dtar_workspace* ws, const phase_info* ph, const casadi_
     (void)strict_entry;
 }
 
+#ifndef DTAR_RT_ONLY
 /* one trajectory sample (segment, phase, t, x) when recording */
 static void record(dtar_workspace* ws, const phase_info* ph, casadi_real t, const casadi_real* x) {
     if (ws->rec != NULL) {
@@ -646,8 +731,10 @@ static void log_event(dtar_workspace* ws, casadi_real t, int guard, int phase, i
     }
     ws->n_events++;
 }
+#endif
 
 
+#ifndef DTAR_RT_ONLY
 static int simulate_impl(dtar_workspace* ws, const dtar_options* opt, int phase,
                          const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
                          int max_events, const casadi_real* J0, int ns, casadi_real* J_out);
@@ -777,8 +864,9 @@ int dtar_final_state(const dtar_workspace* ws, casadi_real* t, casadi_real* x) {
     for (i = 0; i < PHASES[ws->phase].nx; i++) x[i] = ws->x[i];
     return ws->phase;
 }
+#endif
 
-void dtar_counters(const dtar_workspace* ws, long* out3) {
+void dtar_counters(const dtar_workspace* ws, unsigned long long* out3) {
     out3[0] = ws->n_rhs;
     out3[1] = ws->n_steps;
     out3[2] = ws->n_rejected;
@@ -791,6 +879,7 @@ int dtar_rt_init(dtar_rt_state* st, int phase, const casadi_real* x, const casad
     st->disarm = -1;
     st->last_guard = -1;
     st->n_events = 0;
+    st->periods = 0;
     st->outcome = DTAR_COMPLETED;
     if (phase < 0 || phase >= DTAR_N_PHASES || !all_finite(x, PHASES[phase].nx) || !all_finite(p, DTAR_NP)) {
         st->phase = 0;
@@ -802,47 +891,63 @@ int dtar_rt_init(dtar_rt_state* st, int phase, const casadi_real* x, const casad
     return st->outcome;
 }
 
+/* the real-time stepper enters phase st->phase at ws->y: [p; pre(p)], the
+ * guards there (a disarmed one moved off its surface), an at-entry outcome, k[0] = f(y) */
+static int rt_enter(dtar_rt_state* st, dtar_workspace* ws, const dtar_options* opt) {
+    const phase_info* ph = &PHASES[st->phase];
+    int i;
+    prepare(ws, ph, st->p);
+    entry_guards(ws, ph, ws->y, st->p, st->disarm, opt->strict_entry);
+    rhs(ws, ph, ws->y, ws->k[0]);
+    if (!all_finite(ws->k[0], ph->nxa)) return st->outcome = DTAR_INVALID_INPUT;
+    (void)i;
+    return DTAR_COMPLETED;
+}
+
 int dtar_rt_advance(dtar_rt_state* st, dtar_workspace* ws, casadi_real dt, int substeps,
                           int max_events, const dtar_options* opt) {
-    casadi_real remaining = dt, h;
-    int budget, i, entered = 0;
+    casadi_real h, left = 0;
+    int k = 0, i, resets = 0;
+    ws->n_rhs = ws->n_steps = ws->n_rejected = 0;
     st->n_events = 0;
     st->last_guard = -1;
     if (st->outcome != DTAR_COMPLETED) return st->outcome;
-    if (!(dt > 0) || !isfinite(dt) || substeps < 1 || max_events < 0) return DTAR_INVALID_INPUT;
-    h = dt / substeps;
-    budget = substeps + max_events;
+    h = isfinite(dt) && substeps >= 1 ? dt / (casadi_real)substeps : 0;
+    if (!(dt > 0) || !(h > 0) || max_events < 0) return st->outcome = DTAR_INVALID_INPUT;
     for (i = 0; i < DTAR_NXA_MAX; i++) ws->y[i] = st->x[i];
-    while (remaining > (casadi_real)1e-12 * dt && budget-- > 0) {
-        const phase_info* ph = &PHASES[st->phase];
-        casadi_real hs = h < remaining ? h : remaining, best = -1;
-        int which = -1;
-        if (!entered) {
-            prepare(ws, ph, st->p);
-            entry_guards(ws, ph, ws->y, st->p, st->disarm, opt->strict_entry);
-            rhs(ws, ph, ws->y, ws->k[0]);
-            if (!all_finite(ws->k[0], ph->nxa)) {
-                st->outcome = DTAR_INVALID_INPUT;
-                return st->outcome;
+    if (rt_enter(st, ws, opt) != DTAR_COMPLETED) return st->outcome;
+    for (k = 0; k < substeps; k++) {
+        /* one step of the grid, split at its events: each reset adds the step that finishes it */
+        left = h;
+        while (left > 0) {
+            const phase_info* ph = &PHASES[st->phase];
+            casadi_real best = -1;
+            int which = -1;
+            ws->n_steps++;
+            rk_step(ws, ph, ws->y, left, ws->ynew, opt, 0);
+            if (!all_finite(ws->ynew, ph->nxa)) {
+                st->outcome = DTAR_INTEGRATION_FAILED;
+                goto stop;
             }
-            entered = 1;
+            (void)best;
+            (void)which;
+            (void)resets;
+            for (i = 0; i < ph->nxa; i++) {
+                ws->y[i] = ws->ynew[i];
+                ws->k[0][i] = ws->k[12][i];
+            }
+            for (i = 0; i < ph->ng; i++) ws->g[i] = ws->gnew[i];
+            st->disarm = -1;
+            left = 0;
         }
-        rk_step(ws, ph, ws->y, hs, ws->ynew, opt, 0);
-        if (!all_finite(ws->ynew, ph->nxa)) {
-            st->outcome = DTAR_INTEGRATION_FAILED;
-            return st->outcome;
-        }
-        (void)best;
-        (void)which;
-        for (i = 0; i < ph->nxa; i++) {
-            ws->y[i] = ws->ynew[i];
-            ws->k[0][i] = ws->k[12][i];
-        }
-        for (i = 0; i < ph->ng; i++) ws->g[i] = ws->gnew[i];
-        st->t += hs;
-        remaining -= hs;
-        st->disarm = -1;
     }
     for (i = 0; i < DTAR_NXA_MAX; i++) st->x[i] = ws->y[i];
+    st->t += dt;
+    st->periods++;
+    return st->outcome;
+stop:
+    /* where the run ended inside this period: k grid steps and h - left of the next */
+    for (i = 0; i < DTAR_NXA_MAX; i++) st->x[i] = ws->y[i];
+    st->t += (casadi_real)k * h + (h - left);
     return st->outcome;
 }

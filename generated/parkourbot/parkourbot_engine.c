@@ -175,14 +175,77 @@ static void error_terms(const casadi_real* K, int stride, int i, casadi_real* e5
           + (casadi_real)0.02265179219836082 * K[11 * stride + i];
 }
 
-/* dense output weights (rows 4..7 of the interpolant) */
-static const casadi_real RK_D[4][16] = {
-    {-8.428938276109013, 0.0, 0.0, 0.0, 0.0, 0.5667149535193777, -3.0689499459498917, 2.38466765651207, 2.117034582445028, -0.871391583777973, 2.2404374302607883, 0.6315787787694688, -0.08899033645133331, 18.148505520854727, -9.194632392478356, -4.436036387594894},
-    {10.427508642579134, 0.0, 0.0, 0.0, 0.0, 242.28349177525817, 165.20045171727028, -374.5467547226902, -22.113666853125306, 7.733432668472264, -30.674084731089398, -9.332130526430229, 15.697238121770845, -31.139403219565178, -9.35292435884448, 35.81684148639408},
-    {19.985053242002433, 0.0, 0.0, 0.0, 0.0, -387.0373087493518, -189.17813819516758, 527.8081592054236, -11.57390253995963, 6.8812326946963, -1.0006050966910838, 0.7777137798053443, -2.778205752353508, -60.19669523126412, 84.32040550667716, 11.99229113618279},
-    {-25.69393346270375, 0.0, 0.0, 0.0, 0.0, -154.18974869023643, -231.5293791760455, 357.6391179106141, 93.40532418362432, -37.45832313645163, 104.0996495089623, 29.8402934266605, -43.53345659001114, 96.32455395918828, -39.17726167561544, -149.72683625798564}};
+/* rows 4..7 of the dense output of component i: sum_j D_rj K_j over the nonzero weights of
+ * scipy's dop853 D, written out and summed in the order of the table */
+static void dense_rows(const casadi_real* K, int stride, int i, casadi_real* rows) {
+    casadi_real acc;
+    acc = 0;
+    acc += (casadi_real)-8.428938276109013 * K[i];
+    acc += (casadi_real)0.5667149535193777 * K[5 * stride + i];
+    acc += (casadi_real)-3.0689499459498917 * K[6 * stride + i];
+    acc += (casadi_real)2.38466765651207 * K[7 * stride + i];
+    acc += (casadi_real)2.117034582445028 * K[8 * stride + i];
+    acc += (casadi_real)-0.871391583777973 * K[9 * stride + i];
+    acc += (casadi_real)2.2404374302607883 * K[10 * stride + i];
+    acc += (casadi_real)0.6315787787694688 * K[11 * stride + i];
+    acc += (casadi_real)-0.08899033645133331 * K[12 * stride + i];
+    acc += (casadi_real)18.148505520854727 * K[13 * stride + i];
+    acc += (casadi_real)-9.194632392478356 * K[14 * stride + i];
+    acc += (casadi_real)-4.436036387594894 * K[15 * stride + i];
+    rows[0] = acc;
+    acc = 0;
+    acc += (casadi_real)10.427508642579134 * K[i];
+    acc += (casadi_real)242.28349177525817 * K[5 * stride + i];
+    acc += (casadi_real)165.20045171727028 * K[6 * stride + i];
+    acc += (casadi_real)-374.5467547226902 * K[7 * stride + i];
+    acc += (casadi_real)-22.113666853125306 * K[8 * stride + i];
+    acc += (casadi_real)7.733432668472264 * K[9 * stride + i];
+    acc += (casadi_real)-30.674084731089398 * K[10 * stride + i];
+    acc += (casadi_real)-9.332130526430229 * K[11 * stride + i];
+    acc += (casadi_real)15.697238121770845 * K[12 * stride + i];
+    acc += (casadi_real)-31.139403219565178 * K[13 * stride + i];
+    acc += (casadi_real)-9.35292435884448 * K[14 * stride + i];
+    acc += (casadi_real)35.81684148639408 * K[15 * stride + i];
+    rows[1] = acc;
+    acc = 0;
+    acc += (casadi_real)19.985053242002433 * K[i];
+    acc += (casadi_real)-387.0373087493518 * K[5 * stride + i];
+    acc += (casadi_real)-189.17813819516758 * K[6 * stride + i];
+    acc += (casadi_real)527.8081592054236 * K[7 * stride + i];
+    acc += (casadi_real)-11.57390253995963 * K[8 * stride + i];
+    acc += (casadi_real)6.8812326946963 * K[9 * stride + i];
+    acc += (casadi_real)-1.0006050966910838 * K[10 * stride + i];
+    acc += (casadi_real)0.7777137798053443 * K[11 * stride + i];
+    acc += (casadi_real)-2.778205752353508 * K[12 * stride + i];
+    acc += (casadi_real)-60.19669523126412 * K[13 * stride + i];
+    acc += (casadi_real)84.32040550667716 * K[14 * stride + i];
+    acc += (casadi_real)11.99229113618279 * K[15 * stride + i];
+    rows[2] = acc;
+    acc = 0;
+    acc += (casadi_real)-25.69393346270375 * K[i];
+    acc += (casadi_real)-154.18974869023643 * K[5 * stride + i];
+    acc += (casadi_real)-231.5293791760455 * K[6 * stride + i];
+    acc += (casadi_real)357.6391179106141 * K[7 * stride + i];
+    acc += (casadi_real)93.40532418362432 * K[8 * stride + i];
+    acc += (casadi_real)-37.45832313645163 * K[9 * stride + i];
+    acc += (casadi_real)104.0996495089623 * K[10 * stride + i];
+    acc += (casadi_real)29.8402934266605 * K[11 * stride + i];
+    acc += (casadi_real)-43.53345659001114 * K[12 * stride + i];
+    acc += (casadi_real)96.32455395918828 * K[13 * stride + i];
+    acc += (casadi_real)-39.17726167561544 * K[14 * stride + i];
+    acc += (casadi_real)-149.72683625798564 * K[15 * stride + i];
+    rows[3] = acc;
+}
 
 typedef int (*fn_t)(const casadi_real**, casadi_real**, casadi_int*, casadi_real*, int);
+
+/* what only the map and simulate calls use: left out of a real-time-only build (so that a
+ * linker with --gc-sections drops those functions too) */
+#ifdef PARKOURBOT_RT_ONLY
+#define FULL_ONLY(fn) NULL
+#else
+#define FULL_ONLY(fn) fn
+#endif
 
 typedef struct {
     int nx, nxa, ng, has_work, clock_index, timeout, n_contact, nq;
@@ -192,12 +255,14 @@ typedef struct {
 
 static const phase_info PHASES[PARKOURBOT_N_PHASES] = {
     { 4, 4, 2, 0, -1, 1, 0, 2,
-      parkourbot_e_flight_f, parkourbot_e_flight_fg, parkourbot_e_flight_jac, parkourbot_e_flight_guards, parkourbot_e_flight_times,
-      NULL, parkourbot_e_flight_mass, parkourbot_e_flight_pre,
+      parkourbot_e_flight_f, parkourbot_e_flight_fg, FULL_ONLY(parkourbot_e_flight_jac), parkourbot_e_flight_guards,
+      FULL_ONLY(parkourbot_e_flight_times), NULL,
+      FULL_ONLY(parkourbot_e_flight_mass), parkourbot_e_flight_pre,
       { 1, 3 } },
     { 6, 6, 2, 0, -1, 2, 2, 2,
-      parkourbot_e_stance_f, parkourbot_e_stance_fg, parkourbot_e_stance_jac, parkourbot_e_stance_guards, parkourbot_e_stance_times,
-      parkourbot_e_stance_contact, parkourbot_e_stance_mass, parkourbot_e_stance_pre,
+      parkourbot_e_stance_f, parkourbot_e_stance_fg, FULL_ONLY(parkourbot_e_stance_jac), parkourbot_e_stance_guards,
+      FULL_ONLY(parkourbot_e_stance_times), FULL_ONLY(parkourbot_e_stance_contact),
+      FULL_ONLY(parkourbot_e_stance_mass), parkourbot_e_stance_pre,
       { 0, 2 } }
 };
 
@@ -208,15 +273,16 @@ typedef struct {
 
 static const guard_info GUARDS[PARKOURBOT_N_GUARDS] = {
     { 1, 0, 1, -1, 3, -1, 0,
-      parkourbot_e_guard_collapse_jac, NULL, NULL },  /* collapse */
+      FULL_ONLY(parkourbot_e_guard_collapse_jac), NULL, NULL },  /* collapse */
     { 0, 0, 1, -1, 4, -1, 0,
-      parkourbot_e_guard_fall_back_jac, NULL, NULL },  /* fall_back */
+      FULL_ONLY(parkourbot_e_guard_fall_back_jac), NULL, NULL },  /* fall_back */
     { 1, 1, 1, 0, -1, -1, 0,
-      parkourbot_e_guard_liftoff_jac, parkourbot_e_reset_liftoff, parkourbot_e_reset_liftoff_jac },  /* liftoff */
+      FULL_ONLY(parkourbot_e_guard_liftoff_jac), parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac) },  /* liftoff */
     { 0, 1, 1, 1, -1, -1, 0,
-      parkourbot_e_guard_touchdown_jac, parkourbot_e_reset_touchdown, parkourbot_e_reset_touchdown_jac }  /* touchdown */
+      FULL_ONLY(parkourbot_e_guard_touchdown_jac), parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac) }  /* touchdown */
 };
 
+#ifndef PARKOURBOT_RT_ONLY
 typedef struct {
     int guard, phase, ns, angle_index;
     fn_t to, from;
@@ -225,6 +291,7 @@ typedef struct {
 static const section_info SECTIONS[PARKOURBOT_N_SECTIONS] = {
     { 3, 1, 2, -1, parkourbot_e_section_touchdown_to, parkourbot_e_section_touchdown_from }
 };
+#endif
 
 const char* const parkourbot_outcome_names[PARKOURBOT_N_OUTCOMES] = {
     "completed",
@@ -283,8 +350,10 @@ const int parkourbot_section_ns[PARKOURBOT_N_SECTIONS] = { 2 };
 const int parkourbot_section_phase[PARKOURBOT_N_SECTIONS] = { 1 };
 
 static const casadi_real PERIOD = 0.0;
+#ifndef PARKOURBOT_RT_ONLY
 /* initial step: the phase's time scale over 12 (as planner.sim.integrate's fixed step) */
 static const casadi_real STEPS_PER_TIME_SCALE = 12.0;
+#endif
 /* a disarmed guard is moved just off its surface, to the side it fires from (hybrid.py: 1e-300) */
 #define TINY ((casadi_real)1e-300 > 0 ? (casadi_real)1e-300 : (casadi_real)1e-37)
 
@@ -348,8 +417,9 @@ static casadi_real rk_step(parkourbot_workspace* ws, const phase_info* ph, const
     int n = ph->nxa, s, i;
     for (i = 0; i < n; i++) ws->ystage[0][i] = y[i];
     for (s = 1; s < 12; s++) {
-        stage_combination(s, n, y, h, &ws->k[0][0], PARKOURBOT_NXA_MAX, ws->ystage[s]);
-        rhs(ws, ph, ws->ystage[s], ws->k[s]);
+        casadi_real* ys = ws->ystage[s % PARKOURBOT_N_STAGE_STATES];
+        stage_combination(s, n, y, h, &ws->k[0][0], PARKOURBOT_NXA_MAX, ys);
+        rhs(ws, ph, ys, ws->k[s]);
     }
     stage_combination(12, n, y, h, &ws->k[0][0], PARKOURBOT_NXA_MAX, ynew);
     /* f(ynew) (the next step's first stage) and the guards there, in one call */
@@ -374,6 +444,7 @@ static casadi_real rk_step(parkourbot_workspace* ws, const phase_info* ph, const
     }
 }
 
+#ifndef PARKOURBOT_RT_ONLY
 /* the variational equations on the stages of the last rk_step: Phinew = Phi + h sum b_j K_j,
  * K_s = J(ystage_s) (Phi + h sum_j a_sj K_j) */
 static void var_step(parkourbot_workspace* ws, const phase_info* ph, casadi_real h, const casadi_real* p, int ns) {
@@ -395,11 +466,13 @@ static void var_step(parkourbot_workspace* ws, const phase_info* ph, casadi_real
     stage_combination(12, m, ws->Phi, h, &ws->Kphi[0][0], PARKOURBOT_NX_MAX * PARKOURBOT_NS_MAX, ws->Phinew);
     for (q = 0; q < m; q++) ws->Phi[q] = ws->Phinew[q];
 }
+#endif
 
 /* dense output of the accepted step y -> ynew of size h (3 more stages), as scipy's Dop853DenseOutput */
 static void dense_prepare(parkourbot_workspace* ws, const phase_info* ph, const casadi_real* y, const casadi_real* ynew,
                           casadi_real h) {
-    int n = ph->nxa, s, j, i, r;
+    int n = ph->nxa, s, i, r;
+    casadi_real rows[4];
     for (s = 13; s < 16; s++) {
         stage_combination(s, n, y, h, &ws->k[0][0], PARKOURBOT_NXA_MAX, ws->ytmp);
         rhs(ws, ph, ws->ytmp, ws->k[s]);
@@ -409,28 +482,40 @@ static void dense_prepare(parkourbot_workspace* ws, const phase_info* ph, const 
         ws->dense[0][i] = dy;
         ws->dense[1][i] = h * ws->k[0][i] - dy;
         ws->dense[2][i] = 2 * dy - h * (ws->k[12][i] + ws->k[0][i]);
-        for (r = 0; r < 4; r++) {
-            casadi_real acc = 0;
-            for (j = 0; j < 16; j++)
-                if (RK_D[r][j] != 0) acc += RK_D[r][j] * ws->k[j][i];
-            ws->dense[3 + r][i] = h * acc;
-        }
+        dense_rows(&ws->k[0][0], PARKOURBOT_NXA_MAX, i, rows);
+        for (r = 0; r < 4; r++) ws->dense[3 + r][i] = h * rows[r];
     }
 }
 
 static void dense_eval(const parkourbot_workspace* ws, int n, const casadi_real* y, casadi_real theta, casadi_real* out) {
-    int i, r;
+    casadi_real s = 1 - theta;
+    int i;
+    /* scipy's Dop853DenseOutput: the rows alternately times theta and 1 - theta, from the last */
     for (i = 0; i < n; i++) {
         casadi_real v = 0;
-        for (r = 0; r < 7; r++) {
-            v += ws->dense[6 - r][i];
-            v *= (r % 2 == 0) ? theta : (1 - theta);
-        }
+        v += ws->dense[6][i];
+        v *= theta;
+        v += ws->dense[5][i];
+        v *= s;
+        v += ws->dense[4][i];
+        v *= theta;
+        v += ws->dense[3][i];
+        v *= s;
+        v += ws->dense[2][i];
+        v *= theta;
+        v += ws->dense[1][i];
+        v *= s;
+        v += ws->dense[0][i];
+        v *= theta;
         out[i] = v + y[i];
     }
 }
 
-/* theta in (0, 1] where local guard li crosses zero on the dense output (Illinois) */
+/* theta in (0, 1] where local guard li crosses zero on the dense output (Illinois), to 1e-14 of
+ * the step in double and 1e-5 in float (or where the iterates stop moving by 1e-15, 1e-6): a float
+ * guard is rounding noise well before 1e-6 of a step, where Illinois only crawls */
+#define LOCATE_TOL (sizeof(casadi_real) < sizeof(double) ? (casadi_real)1e-5 : (casadi_real)1e-14)
+#define LOCATE_STALL (sizeof(casadi_real) < sizeof(double) ? (casadi_real)1e-6 : (casadi_real)1e-15)
 static casadi_real locate(parkourbot_workspace* ws, const phase_info* ph, const casadi_real* y, const casadi_real* p,
                           int li, casadi_real ga, casadi_real gb, int max_iter) {
     casadi_real a = 0, b = 1, fa = ga, fb = gb, c = 1, c_prev = -1;
@@ -443,7 +528,7 @@ static casadi_real locate(parkourbot_workspace* ws, const phase_info* ph, const 
         dense_eval(ws, ph->nxa, y, c, ws->ytmp);
         call1(ws, ph->guards, ws->ytmp, p, ws->gtmp, NULL);
         fc = ws->gtmp[li];
-        if (fc == 0 || CLIMB_F(fabs)(c - c_prev) <= (casadi_real)1e-15 || b - a <= (casadi_real)1e-14) break;
+        if (fc == 0 || CLIMB_F(fabs)(c - c_prev) <= LOCATE_STALL || b - a <= LOCATE_TOL) break;
         c_prev = c;
         if ((fc > 0) == (fb > 0)) {
             b = c;
@@ -460,6 +545,7 @@ static casadi_real locate(parkourbot_workspace* ws, const phase_info* ph, const 
     return c;
 }
 
+#ifndef PARKOURBOT_RT_ONLY
 /* worst |lambda_t| - mu max(-lambda_n, 0) over the contacts (the wall pushes with -lambda) */
 static casadi_real friction_violation(parkourbot_workspace* ws, const phase_info* ph, const casadi_real* x,
                                       const casadi_real* p, casadi_real mu) {
@@ -487,6 +573,7 @@ static casadi_real locate_friction(parkourbot_workspace* ws, const phase_info* p
     }
     return hi;
 }
+#endif
 
 /* guard values at a phase start, with a disarmed (or leniently entered) guard moved to the side it fires from */
 static void entry_guards(parkourbot_workspace* ws, const phase_info* ph, const casadi_real* x, const casadi_real* p,
@@ -504,6 +591,7 @@ static void entry_guards(parkourbot_workspace* ws, const phase_info* ph, const c
     }
 }
 
+#ifndef PARKOURBOT_RT_ONLY
 /* one trajectory sample (segment, phase, t, x) when recording */
 static void record(parkourbot_workspace* ws, const phase_info* ph, casadi_real t, const casadi_real* x) {
     if (ws->rec != NULL) {
@@ -764,6 +852,7 @@ static void log_event(parkourbot_workspace* ws, casadi_real t, int guard, int ph
     }
     ws->n_events++;
 }
+#endif
 
 static casadi_real wrap_period(casadi_real v) {
     /* numpy.mod(v, PERIOD): the result has the sign of PERIOD */
@@ -772,6 +861,7 @@ static casadi_real wrap_period(casadi_real v) {
     return r;
 }
 
+#ifndef PARKOURBOT_RT_ONLY
 static int simulate_impl(parkourbot_workspace* ws, const parkourbot_options* opt, int phase,
                          const casadi_real* x0, const casadi_real* P, int n_rows, int stop_guard, int stops,
                          int max_events, const casadi_real* J0, int ns, casadi_real* J_out);
@@ -1000,8 +1090,9 @@ int parkourbot_final_state(const parkourbot_workspace* ws, casadi_real* t, casad
     for (i = 0; i < PHASES[ws->phase].nx; i++) x[i] = ws->x[i];
     return ws->phase;
 }
+#endif
 
-void parkourbot_counters(const parkourbot_workspace* ws, long* out3) {
+void parkourbot_counters(const parkourbot_workspace* ws, unsigned long long* out3) {
     out3[0] = ws->n_rhs;
     out3[1] = ws->n_steps;
     out3[2] = ws->n_rejected;
@@ -1014,6 +1105,7 @@ int parkourbot_rt_init(parkourbot_rt_state* st, int phase, const casadi_real* x,
     st->disarm = -1;
     st->last_guard = -1;
     st->n_events = 0;
+    st->periods = 0;
     st->outcome = PARKOURBOT_COMPLETED;
     if (phase < 0 || phase >= PARKOURBOT_N_PHASES || !all_finite(x, PHASES[phase].nx) || !all_finite(p, PARKOURBOT_NP)) {
         st->phase = 0;
@@ -1025,97 +1117,118 @@ int parkourbot_rt_init(parkourbot_rt_state* st, int phase, const casadi_real* x,
     return st->outcome;
 }
 
+/* the real-time stepper enters phase st->phase at ws->y: [p; pre(p)], the
+ * guards there (a disarmed one moved off its surface), an at-entry outcome, k[0] = f(y) */
+static int rt_enter(parkourbot_rt_state* st, parkourbot_workspace* ws, const parkourbot_options* opt) {
+    const phase_info* ph = &PHASES[st->phase];
+    int i;
+    prepare(ws, ph, st->p);
+    entry_guards(ws, ph, ws->y, st->p, st->disarm, opt->strict_entry);
+    for (i = 0; i < ph->ng; i++) {
+        const guard_info* G = &GUARDS[ph->guard_ids[i]];
+        if (!G->section_only && G->at_entry >= 0 && opt->strict_entry && G->direction * ws->g[i] >= 0) {
+            st->last_guard = ph->guard_ids[i];
+            st->n_events++;
+            return st->outcome = G->at_entry;
+        }
+    }
+    rhs(ws, ph, ws->y, ws->k[0]);
+    if (!all_finite(ws->k[0], ph->nxa)) return st->outcome = PARKOURBOT_INVALID_INPUT;
+    (void)i;
+    return PARKOURBOT_COMPLETED;
+}
+
 int parkourbot_rt_advance(parkourbot_rt_state* st, parkourbot_workspace* ws, casadi_real dt, int substeps,
                           int max_events, const parkourbot_options* opt) {
-    casadi_real remaining = dt, h;
-    int budget, i, entered = 0;
+    casadi_real h, left = 0;
+    int k = 0, i, resets = 0;
+    ws->n_rhs = ws->n_steps = ws->n_rejected = 0;
     st->n_events = 0;
     st->last_guard = -1;
     if (st->outcome != PARKOURBOT_COMPLETED) return st->outcome;
-    if (!(dt > 0) || !isfinite(dt) || substeps < 1 || max_events < 0) return PARKOURBOT_INVALID_INPUT;
-    h = dt / substeps;
-    budget = substeps + max_events;
+    h = isfinite(dt) && substeps >= 1 ? dt / (casadi_real)substeps : 0;
+    if (!(dt > 0) || !(h > 0) || max_events < 0) return st->outcome = PARKOURBOT_INVALID_INPUT;
     for (i = 0; i < PARKOURBOT_NXA_MAX; i++) ws->y[i] = st->x[i];
-    while (remaining > (casadi_real)1e-12 * dt && budget-- > 0) {
-        const phase_info* ph = &PHASES[st->phase];
-        casadi_real hs = h < remaining ? h : remaining, best = -1;
-        int which = -1;
-        if (!entered) {
-            prepare(ws, ph, st->p);
-            entry_guards(ws, ph, ws->y, st->p, st->disarm, opt->strict_entry);
+    if (rt_enter(st, ws, opt) != PARKOURBOT_COMPLETED) return st->outcome;
+    for (k = 0; k < substeps; k++) {
+        /* one step of the grid, split at its events: each reset adds the step that finishes it */
+        left = h;
+        while (left > 0) {
+            const phase_info* ph = &PHASES[st->phase];
+            casadi_real best = -1;
+            int which = -1;
+            ws->n_steps++;
+            rk_step(ws, ph, ws->y, left, ws->ynew, opt, 0);
+            if (!all_finite(ws->ynew, ph->nxa)) {
+                st->outcome = PARKOURBOT_INTEGRATION_FAILED;
+                goto stop;
+            }
             for (i = 0; i < ph->ng; i++) {
                 const guard_info* G = &GUARDS[ph->guard_ids[i]];
-                if (!G->section_only && G->at_entry >= 0 && opt->strict_entry && G->direction * ws->g[i] >= 0) {
-                    st->outcome = G->at_entry;
-                    st->last_guard = ph->guard_ids[i];
-                    return st->outcome;
-                }
-            }
-            rhs(ws, ph, ws->y, ws->k[0]);
-            if (!all_finite(ws->k[0], ph->nxa)) {
-                st->outcome = PARKOURBOT_INVALID_INPUT;
-                return st->outcome;
-            }
-            entered = 1;
-        }
-        rk_step(ws, ph, ws->y, hs, ws->ynew, opt, 0);
-        if (!all_finite(ws->ynew, ph->nxa)) {
-            st->outcome = PARKOURBOT_INTEGRATION_FAILED;
-            return st->outcome;
-        }
-        for (i = 0; i < ph->ng; i++) {
-            const guard_info* G = &GUARDS[ph->guard_ids[i]];
-            if (!G->section_only && crossed(ws->g[i], ws->gnew[i], G->direction)) {
-                if (best < 0) dense_prepare(ws, ph, ws->y, ws->ynew, hs);
-                {
-                    casadi_real th = locate(ws, ph, ws->y, st->p, i, ws->g[i], ws->gnew[i], 40);
-                    if (best < 0 || th < best) {
+                if (!G->section_only && crossed(ws->g[i], ws->gnew[i], G->direction)) {
+                    casadi_real th;
+                    if (which < 0) dense_prepare(ws, ph, ws->y, ws->ynew, left);
+                    th = locate(ws, ph, ws->y, st->p, i, ws->g[i], ws->gnew[i], 40);
+                    if (which < 0 || th < best) {
                         best = th;
                         which = i;
                     }
                 }
             }
-        }
-        if (which >= 0) {
-            const guard_info* G = &GUARDS[ph->guard_ids[which]];
-            int gid = ph->guard_ids[which];
-            if (st->n_events >= max_events) break;   /* out of events this call: stop before the step */
-            if (best > 0 && best < 1) rk_step(ws, ph, ws->y, best * hs, ws->ynew, opt, 0);
-            else if (best == 0)
-                for (i = 0; i < ph->nxa; i++) ws->ynew[i] = ws->y[i];
-            st->t += best * hs;
-            remaining -= best * hs;
-            st->n_events++;
-            st->last_guard = gid;
-            if (G->outcome >= 0) {
-                for (i = 0; i < ph->nxa; i++) st->x[i] = ws->ynew[i];
-                st->outcome = G->outcome;
-                return st->outcome;
-            }
-            {
-                const phase_info* nph = &PHASES[G->next];
-                call1(ws, G->reset, ws->ynew, st->p, ws->ytmp, NULL);
-                if (nph->clock_index >= 0 && PERIOD > 0) ws->ytmp[nph->clock_index] = wrap_period(ws->ytmp[nph->clock_index]);
-                for (i = 0; i < PARKOURBOT_NXA_MAX; i++) ws->y[i] = i < nph->nx ? ws->ytmp[i] : 0;
+            if (which >= 0) {
+                /* the event state is the dense output's (of the step's order but one): no step to it */
+                const guard_info* G = &GUARDS[ph->guard_ids[which]];
+                const phase_info* nph;
+                if (best >= 1) {
+                    for (i = 0; i < ph->nxa; i++) ws->ytmp[i] = ws->ynew[i];
+                } else if (best > 0) {
+                    dense_eval(ws, ph->nxa, ws->y, best, ws->ytmp);
+                } else {
+                    for (i = 0; i < ph->nxa; i++) ws->ytmp[i] = ws->y[i];
+                }
+                for (i = 0; i < ph->nxa; i++) ws->y[i] = ws->ytmp[i];
+                left = best >= 1 ? 0 : left - best * left;
+                st->n_events++;
+                st->last_guard = ph->guard_ids[which];
+                if (G->outcome >= 0) {
+                    st->outcome = G->outcome;
+                    goto stop;
+                }
+                if (resets >= max_events) {
+                    /* out of events this period: stop at the event, not silently behind real time */
+                    st->outcome = PARKOURBOT_TOO_MANY_EVENTS;
+                    goto stop;
+                }
+                nph = &PHASES[G->next];
+                call1(ws, G->reset, ws->ytmp, st->p, ws->ynew, NULL);
+                if (nph->clock_index >= 0 && PERIOD > 0) ws->ynew[nph->clock_index] = wrap_period(ws->ynew[nph->clock_index]);
+                for (i = 0; i < PARKOURBOT_NXA_MAX; i++) ws->y[i] = i < nph->nx ? ws->ynew[i] : 0;
                 if (!all_finite(ws->y, nph->nx)) {
                     st->outcome = PARKOURBOT_INTEGRATION_FAILED;
-                    return st->outcome;
+                    goto stop;
                 }
-                st->disarm = G->next == st->phase ? gid : -1;
+                resets++;
+                st->disarm = G->next == st->phase ? st->last_guard : -1;
                 st->phase = G->next;
-                entered = 0;
+                if (rt_enter(st, ws, opt) != PARKOURBOT_COMPLETED) goto stop;
+                continue;
             }
-            continue;
+            for (i = 0; i < ph->nxa; i++) {
+                ws->y[i] = ws->ynew[i];
+                ws->k[0][i] = ws->k[12][i];
+            }
+            for (i = 0; i < ph->ng; i++) ws->g[i] = ws->gnew[i];
+            st->disarm = -1;
+            left = 0;
         }
-        for (i = 0; i < ph->nxa; i++) {
-            ws->y[i] = ws->ynew[i];
-            ws->k[0][i] = ws->k[12][i];
-        }
-        for (i = 0; i < ph->ng; i++) ws->g[i] = ws->gnew[i];
-        st->t += hs;
-        remaining -= hs;
-        st->disarm = -1;
     }
     for (i = 0; i < PARKOURBOT_NXA_MAX; i++) st->x[i] = ws->y[i];
+    st->t += dt;
+    st->periods++;
+    return st->outcome;
+stop:
+    /* where the run ended inside this period: k grid steps and h - left of the next */
+    for (i = 0; i < PARKOURBOT_NXA_MAX; i++) st->x[i] = ws->y[i];
+    st->t += (casadi_real)k * h + (h - left);
     return st->outcome;
 }

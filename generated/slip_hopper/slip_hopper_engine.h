@@ -4,7 +4,10 @@
  *
  * C99, no heap, no recursion, no global mutable state: every call takes a caller-owned
  * slip_hopper_workspace, so calls on different workspaces may run concurrently.
- * Reals are casadi_real: double unless compiled with -Dcasadi_real=float.
+ * Reals are casadi_real: double unless compiled with -Dcasadi_real=float (then every libm call
+ * and literal is single precision). -DSLIP_HOPPER_RT_ONLY builds the real-time stepper alone
+ * (rt_init, rt_advance, options, counters) with a workspace without the event log, the
+ * variational arrays and the trajectory recorder.
  * Semantics are those of climb.planner.sim.hybrid.Simulator (see docs/performance.md).
  */
 #ifndef SLIP_HOPPER_ENGINE_H
@@ -41,7 +44,7 @@ extern "C" {
 #endif
 #endif
 
-#define SLIP_HOPPER_ENGINE_VERSION 2
+#define SLIP_HOPPER_ENGINE_VERSION 3
 #define SLIP_HOPPER_NP 7
 /* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
 #define SLIP_HOPPER_NPC_MAX 10
@@ -53,10 +56,20 @@ extern "C" {
 #define SLIP_HOPPER_N_GUARDS 5
 #define SLIP_HOPPER_N_SECTIONS 1
 #define SLIP_HOPPER_N_OUTCOMES 13
+/* CasADi call buffers: the largest of the functions a build calls */
+#ifdef SLIP_HOPPER_RT_ONLY
+#define SLIP_HOPPER_SZ_ARG 2
+#define SLIP_HOPPER_SZ_RES 2
+#define SLIP_HOPPER_SZ_IW 1
+#define SLIP_HOPPER_SZ_W 10
+#define SLIP_HOPPER_N_STAGE_STATES 1      /* the stage states are kept for the variational equations only */
+#else
 #define SLIP_HOPPER_SZ_ARG 2
 #define SLIP_HOPPER_SZ_RES 2
 #define SLIP_HOPPER_SZ_IW 1
 #define SLIP_HOPPER_SZ_W 16
+#define SLIP_HOPPER_N_STAGE_STATES 12
+#endif
 /* events kept in the workspace's log per call (later ones are counted, not kept) */
 #ifndef SLIP_HOPPER_EVENT_LOG
 #define SLIP_HOPPER_EVENT_LOG 64
@@ -132,13 +145,17 @@ typedef struct {
     casadi_real w[SLIP_HOPPER_SZ_W];
     /* Runge-Kutta stages (12 + FSAL + 3 for dense output) and stage states */
     casadi_real k[16][SLIP_HOPPER_NXA_MAX];
-    casadi_real ystage[12][SLIP_HOPPER_NXA_MAX];
+    casadi_real ystage[SLIP_HOPPER_N_STAGE_STATES][SLIP_HOPPER_NXA_MAX];
     casadi_real y[SLIP_HOPPER_NXA_MAX], ynew[SLIP_HOPPER_NXA_MAX], ytmp[SLIP_HOPPER_NXA_MAX];
     casadi_real dense[7][SLIP_HOPPER_NXA_MAX];
     casadi_real g[SLIP_HOPPER_NG_MAX], gnew[SLIP_HOPPER_NG_MAX], gtmp[SLIP_HOPPER_NG_MAX];
-    casadi_real nt[2];
     /* [p; pre(p)] of the phase being integrated: what the right-hand side and fg read */
     casadi_real pc[SLIP_HOPPER_NPC_MAX];
+    /* right-hand side evaluations, accepted and rejected steps of the last call (reset by every
+     * call, so bounded by one call's work; 64 bits, so no limit of the options can overflow them) */
+    unsigned long long n_steps, n_rejected, n_rhs;
+#ifndef SLIP_HOPPER_RT_ONLY
+    casadi_real nt[2];
     /* variational equations: Phi = dx/ds (nx x ns, column-major) */
     casadi_real Phi[SLIP_HOPPER_NX_MAX * SLIP_HOPPER_NS_MAX];
     casadi_real Phinew[SLIP_HOPPER_NX_MAX * SLIP_HOPPER_NS_MAX];
@@ -156,24 +173,26 @@ typedef struct {
     /* event log of the last call */
     int n_events;
     slip_hopper_event events[SLIP_HOPPER_EVENT_LOG];
-    long n_steps, n_rejected, n_rhs;
     /* trajectory samples of slip_hopper_simulate_record (NULL otherwise) */
     casadi_real* rec;
     long rec_max, rec_n;
     int rec_per_step, rec_segment;
     casadi_real rec_t0;
+#endif
 } slip_hopper_workspace;
 
 /* the real-time stepper's state (see slip_hopper_rt_advance) */
 typedef struct {
     int phase;
-    int outcome;              /* SLIP_HOPPER_COMPLETED while running; else why it stopped */
+    int outcome;              /* SLIP_HOPPER_COMPLETED while running; else why it stopped (sticky) */
     int disarm;               /* guard that must leave its surface before it fires again, -1 none */
-    casadi_real t;
+    casadi_real t;            /* time since rt_init (the real type's resolution: in float about
+                               * 1e-7 of t; count periods for long runs) */
     casadi_real x[SLIP_HOPPER_NXA_MAX];
-    casadi_real p[SLIP_HOPPER_NP];
-    int last_guard;           /* guard of the last event in the last advance, -1 none */
-    int n_events;             /* events in the last advance */
+    casadi_real p[SLIP_HOPPER_NP];  /* the parameters; a controller may change them between calls */
+    int last_guard;           /* guard of the last event located in the last advance, -1 none */
+    int n_events;             /* events located in the last advance (resets and the final one) */
+    unsigned long long periods;    /* advances that completed since rt_init (64 bits: no wrap) */
 } slip_hopper_rt_state;
 
 extern const char* const slip_hopper_outcome_names[SLIP_HOPPER_N_OUTCOMES];
@@ -192,6 +211,7 @@ void slip_hopper_default_options(slip_hopper_options* opt);
 long slip_hopper_workspace_size(void);
 int slip_hopper_outcome_count(void);
 
+#ifndef SLIP_HOPPER_RT_ONLY
 /* Run the hybrid system from state x0 of `phase` until `stops` occurrences of guard stop_guard
  * (-1: until an outcome or max_events), an outcome, or max_events events (<= 0: 20 stops + 20).
  * P holds n_rows parameter vectors: leap i (after i stops) uses row min(i, n_rows - 1).
@@ -235,17 +255,31 @@ int slip_hopper_events_copy(const slip_hopper_workspace* ws, int max, casadi_rea
 int slip_hopper_event_count(const slip_hopper_workspace* ws);
 /* the state at the end of the last call: returns its phase; t and x (nx of that phase) */
 int slip_hopper_final_state(const slip_hopper_workspace* ws, casadi_real* t, casadi_real* x);
+#endif
 /* right-hand side evaluations, accepted and rejected steps of the last call */
-void slip_hopper_counters(const slip_hopper_workspace* ws, long* out3);
+void slip_hopper_counters(const slip_hopper_workspace* ws, unsigned long long* out3);
 
-/* Real-time stepping for a controller loop: start from state x of `phase`. */
+/* Real-time stepping for a controller loop: start from state x of `phase` (invalid input sets
+ * st->outcome to invalid_input). */
 int slip_hopper_rt_init(slip_hopper_rt_state* st, int phase, const casadi_real* x, const casadi_real* p);
-/* Advance by dt with `substeps` fixed DOP853 steps (no error control), locating and applying at
- * most max_events events (guards with their directions, resets, outcomes; section-only guards
- * are ignored). Fixed worst-case work: (substeps + max_events) steps of 12 + 3 right-hand sides
- * and at most 40 guard evaluations per located event. Returns st->outcome. */
+/* Advance by dt on the grid of `substeps` fixed DOP853 steps of dt / substeps (no error control),
+ * locating the events on the steps' dense output (guards with their directions, resets,
+ * outcomes; section-only guards, timeouts, the friction cone and the mass-matrix check are left
+ * out) and finishing the step an event splits, so the state is at t + dt when it returns
+ * completed. At most max_events resets a call: one more event ends the run as too_many_events
+ * at that event (st->t, st->x before it; st->last_guard its guard); a guard with an outcome ends
+ * it with that outcome; bad dt, substeps or max_events give invalid_input. Every outcome but
+ * completed is sticky (rt_init starts again). Right-hand sides a call, at most
+ * SLIP_HOPPER_RT_MAX_RHS(substeps, max_events); SLIP_HOPPER_RT_MAX_GUARD_EVALS guard-function
+ * evaluations per located event. Returns st->outcome. */
 int slip_hopper_rt_advance(slip_hopper_rt_state* st, slip_hopper_workspace* ws, casadi_real dt, int substeps,
                           int max_events, const slip_hopper_options* opt);
+/* the worst case of one rt_advance call: 1 (f at the start) + 12 per step (11 stages and f at
+ * the step's end, with the guards) over substeps + max_events steps (each reset adds the step
+ * that finishes the split one), 3 (dense output) per located event (max_events + 1) and 1 per
+ * reset (f after it) */
+#define SLIP_HOPPER_RT_MAX_RHS(substeps, max_events) (1 + 12 * (substeps) + 16 * (max_events) + 3)
+#define SLIP_HOPPER_RT_MAX_GUARD_EVALS (40 * SLIP_HOPPER_NG_MAX)
 
 #ifdef __cplusplus
 }

@@ -191,7 +191,7 @@ class CompiledEngine:
         f["final_state"] = getattr(lib, f"{n}_final_state")
         f["final_state"].argtypes = [C.c_void_p, _DP, _DP]
         f["counters"] = getattr(lib, f"{n}_counters")
-        f["counters"].argtypes = [C.c_void_p, C.POINTER(C.c_long)]
+        f["counters"].argtypes = [C.c_void_p, C.POINTER(C.c_ulonglong)]
         self._local = threading.local()
         self._options: dict = {}
         self._sections = {sn: (k, len(model.desc["sections"][sn]["state"])) for k, sn in enumerate(self.sections)}
@@ -287,7 +287,7 @@ class CompiledEngine:
 
     def counters(self, ws=None):
         ws = ws or self.workspace()
-        c3 = (C.c_long * 3)()
+        c3 = (C.c_ulonglong * 3)()      # 64-bit counters of the last call
         self._f["counters"](ws, c3)
         return {"rhs": c3[0], "steps": c3[1], "rejected": c3[2]}
 
