@@ -7,10 +7,14 @@ an implementation independent of the C engine; the sources are the files `climb 
 already emitted into generated/<model>/.
 
 The package: the engine sources, <model>_poincare.c (the example program), <model>_test.c
-with <model>_golden.h (the golden vectors, each kind with its tolerance), run_tests.sh (the
-golden test and the example program on good and bad input), a Makefile (all, test, sanitize,
-float, report) and a CMakeLists.txt (ctest runs the same script), and a README stating the
-code size, the worst-case stack depth and the float build's measured accuracy.
+with <model>_golden.h (the golden vectors, each kind with its tolerance, and the real-time
+stepper's contract), run_tests.sh (the golden test and the example program on good and bad
+input), a Makefile (host: all, test, sanitize, float, check-single, bench; Cortex-M4F:
+TARGET=cortex-m4f, qemu-test; report) and a CMakeLists.txt with a toolchain file
+(cmake/cortex-m4f.cmake), the bare-metal start and linker script (target/cortex-m4f/),
+<model>_loop.c (the README's controller loop on the target) and <model>_cost.c (instructions
+and stack on the target under QEMU), and a README with the measured sizes, stack, cost on the
+target and the float build's accuracy (planner.export.report runs `make report` at export).
 """
 from __future__ import annotations
 
@@ -27,10 +31,12 @@ import numpy as np
 from ..sim.model import Model, ModelError
 from ..sim.poincare import NoOrbit, Section, monodromy, poincare_map
 from ..sim.shooting import default_guesses, find_fixed_point
+from .report import fmt, host_rows, run_report, target_rows
 
 TEMPLATES = jinja2.Environment(
     loader=jinja2.FileSystemLoader(str(Path(__file__).resolve().parents[2] / "modelgen" / "templates")),
     keep_trailing_newline=True, undefined=jinja2.StrictUndefined)
+TEMPLATES.filters["n"] = fmt
 
 TOL = {"map": 1e-8, "time": 1e-8, "mono": 1e-6, "flow": 1e-7,
        # float builds (rtol 1e-5, atol 1e-6): bounds set from the errors measured at export (see README)
@@ -198,50 +204,6 @@ def _cli_cases(m: Model, maps, settings_args):
     return cases
 
 
-def _stack_and_size(out: Path, name: str):
-    """(size text, worst-case stack bytes of each entry point) from the compiler, or None."""
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        return None
-    with tempfile.TemporaryDirectory() as tmp:
-        objs = []
-        for src in (f"{name}_engine.c", f"{name}_engine_functions.c"):
-            o = Path(tmp) / (src[:-2] + ".o")
-            r = subprocess.run([cc, "-std=c99", "-O2", "-fstack-usage", "-fcallgraph-info=su", "-c",
-                                str(out / src), "-o", str(o)], capture_output=True, text=True, cwd=tmp)
-            if r.returncode != 0:
-                return None
-            objs.append(o)
-        size = shutil.which("size")
-        size_text = subprocess.run([size, *[o.name for o in objs]], capture_output=True, text=True,
-                                   cwd=tmp).stdout.strip() if size else "(size not installed)"
-        frames, edges = {}, {}
-        for ci in Path(tmp).glob("*.ci"):
-            text = ci.read_text()
-            for title, label in re.findall(r'node: \{ title: "([^"]+)" label: "([^"]*)"', text):
-                mm = re.search(r"(\d+) bytes", label)
-                frames[title] = int(mm.group(1)) if mm else 0
-            for a, b in re.findall(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"', text):
-                edges.setdefault(a, set()).add(b)
-        # an indirect call is one of the CasADi functions: the deepest of them
-        casadi = [t for t in frames if t.startswith(f"{name}_e_") or "casadi_f" in t]
-        frames["__indirect_call"] = max([frames[t] + _depth(t, frames, edges, {}) for t in casadi] + [0])
-        entries = [f"{name}_map", f"{name}_batch_map", f"{name}_simulate", f"{name}_rt_advance"]
-        depth = {e: frames.get(e, 0) + _depth(e, frames, edges, {}) for e in entries if e in frames}
-        return size_text, depth
-
-
-def _depth(node, frames, edges, memo):
-    if node in memo:
-        return memo[node]
-    memo[node] = 0           # no recursion in the engine; guards a malformed graph
-    best = 0
-    for b in edges.get(node, ()):
-        best = max(best, frames.get(b, 0) + _depth(b, frames, edges, memo))
-    memo[node] = best
-    return best
-
-
 def _float_accuracy(out: Path, name: str):
     cc = shutil.which("cc") or shutil.which("gcc")
     if cc is None:
@@ -290,24 +252,34 @@ def export_c(m: Model, out, settings=None) -> dict:
            "tol": {k: _c(v) for k, v in TOL.items()}, "max_events": max_ev,
            "cli": _cli_cases(m, maps, settings_args)}
     rendered = {f"{name}_poincare.c": "export_poincare.c.j2", f"{name}_test.c": "export_test.c.j2",
-                f"{name}_bench.c": "export_bench.c.j2",
+                f"{name}_bench.c": "export_bench.c.j2", f"{name}_loop.c": "export_loop.c.j2",
+                f"{name}_cost.c": "export_cost.c.j2",
                 f"{name}_golden.h": "export_golden.h.j2", "Makefile": "export_Makefile.j2",
-                "CMakeLists.txt": "export_CMakeLists.txt.j2", "run_tests.sh": "export_run_tests.sh.j2"}
+                "CMakeLists.txt": "export_CMakeLists.txt.j2", "run_tests.sh": "export_run_tests.sh.j2",
+                "report.sh": "export_report.sh.j2", "stack_chain.awk": "export_stack_chain.awk.j2",
+                "linked_size.awk": "export_linked_size.awk.j2",
+                "cmake/cortex-m4f.cmake": "export_toolchain.cmake.j2",
+                "target/cortex-m4f/startup.c": "export_startup.c.j2",
+                "target/cortex-m4f/mps2_an386.ld": "export_mps2_an386.ld.j2"}
     for fname, tpl in rendered.items():
+        (out / fname).parent.mkdir(parents=True, exist_ok=True)
         (out / fname).write_text(TEMPLATES.get_template(tpl).render(**ctx))
-    (out / "run_tests.sh").chmod(0o755)
-    measured = _stack_and_size(out, name)
+    for script in ("run_tests.sh", "report.sh"):
+        (out / script).chmod(0o755)
+    report = run_report(out, notes)
+    size_rows, stack = host_rows(report, name)
     float_line = _float_accuracy(out, name)
     readme = TEMPLATES.get_template("export_README.md.j2").render(
         **ctx, title=m.desc["title"], phase0=m.desc["phase_order"][0], params=list(zip(m.param_names, p)), notes=notes,
-        size_text=measured[0] if measured else None, stack=measured[1] if measured else None,
+        size_rows=size_rows, stack=stack, target=target_rows(report, name),
         float_line=float_line, n_maps=len(maps), n_cli=len(ctx["cli"]),
         section_info=[(s, m.desc["sections"][s]["state"]) for s in m.desc["section_order"]],
         outcomes=_outcomes(out / f"{name}_engine.h", name))
     (out / "README.md").write_text(readme)
     return {"model": name, "out": str(out), "files": sorted(f.name for f in out.iterdir()),
             "golden_maps": len(maps), "cli_cases": len(ctx["cli"]), "notes": notes,
-            "stack_bytes": measured[1] if measured else None, "float_accuracy": float_line}
+            "stack_bytes": {e: b[0] for e, b in stack.items()} or None, "float_accuracy": float_line,
+            "report": report}
 
 
 def _outcomes(header: Path, name: str):
