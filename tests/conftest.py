@@ -32,6 +32,13 @@ def full(request):
     return bool(request.config.getoption("--full"))
 
 
+@pytest.fixture(scope="session")
+def export_root(tmp_path_factory):
+    """One directory for the `climb export-c` packages of a session: test_export and
+    test_firmware share each model's export (test_export.exported caches by directory)."""
+    return str(tmp_path_factory.mktemp("export"))
+
+
 # -- generated models (planner side: no sympy) ----------------------------------------
 @lru_cache(maxsize=None)
 def model(name):

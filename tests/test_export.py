@@ -39,8 +39,8 @@ def exported(name, tmp_root):
 
 
 @pytest.fixture(scope="module")
-def tmp_root(tmp_path_factory):
-    return str(tmp_path_factory.mktemp("export"))
+def tmp_root(export_root):
+    return export_root
 
 
 def test_dsac_export_passes_make_test(tmp_root):
