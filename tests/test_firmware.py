@@ -144,8 +144,8 @@ def test_cmake_toolchain_builds_and_ctest_runs_qemu(export_root):
                 [cmake, "--build", str(build)]):
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
         assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
-    r = subprocess.run(["file", str(build / "dsac_test.elf")], capture_output=True, text=True)
-    assert "ARM" in r.stdout, r.stdout
+    head = (build / "dsac_test.elf").read_bytes()[:20]
+    assert head[:4] == b"\x7fELF" and int.from_bytes(head[18:20], "little") == 40    # e_machine: EM_ARM
     ctest = str(Path(cmake).parent / "ctest") if (Path(cmake).parent / "ctest").exists() else "ctest"
     r = subprocess.run([ctest, "--output-on-failure"], cwd=build, capture_output=True, text=True, timeout=1800)
     assert r.returncode == 0 and "0 tests failed out of 2" in r.stdout, r.stdout[-3000:]
@@ -163,7 +163,7 @@ def rt_library(name):
 
     class RtState(C.Structure):
         _fields_ = [("phase", C.c_int), ("outcome", C.c_int), ("disarm", C.c_int), ("t", C.c_double),
-                    ("x", C.c_double * nxa), ("p", C.c_double * len(eng.model.param_names)),
+                    ("t_carry", C.c_double), ("x", C.c_double * nxa), ("p", C.c_double * len(eng.model.param_names)),
                     ("last_guard", C.c_int), ("n_events", C.c_int), ("periods", C.c_ulonglong)]
 
     lib = eng.lib
@@ -226,7 +226,7 @@ def test_rt_advance_over_substeps_budgets_and_periods_against_scipy(name):
                         continue                     # an event on a period's edge: either side is right
                     if len(due) <= budget:
                         assert outcomes[rc] == "completed", (dt, S, budget, t0, outcomes[rc], due)
-                        assert st.t == t0 + dt and st.n_events == len(due)
+                        assert abs(st.t - (t0 + dt)) <= 4e-16 * (t0 + dt) and st.n_events == len(due)
                         assert steps <= S + st.n_events and rhs == 1 + 12 * steps + 4 * st.n_events
                         seen_events.add(len(due))
                         ph, ref = state(st.t)
@@ -266,6 +266,22 @@ def test_rt_advance_bad_input_sets_the_outcome(bad):
     assert st.t == 0.0 and np.array_equal(np.array(st.x[:len(x0)]), x0) and st.periods == 0
     rc = getattr(lib, "dsac_rt_advance")(C.byref(st), ws, 1e-3, 4, 2, C.byref(opt))
     assert eng.outcomes[rc] == "invalid_input" and eng.counters(ws)["rhs"] == 0
+
+
+def test_rt_time_is_a_compensated_sum():
+    """st.t adds the periods with Kahan's compensation: from t = 2^40 s (an ulp of 2.4e-4 s) a
+    thousand periods of 1e-4 s add 0.1 s to within an ulp; plain additions would add nothing."""
+    eng, RtState = rt_library("dsac")
+    m, p, sec, x0, _ev, _state = reference("dsac")
+    lib, opt, ws = eng.lib, eng.options(), eng.workspace()
+    st = RtState()
+    getattr(lib, "dsac_rt_init")(C.byref(st), eng.phases.index(sec.phase), (C.c_double * len(x0))(*x0),
+                                 (C.c_double * len(p))(*p))
+    st.t = 2.0 ** 40
+    assert (2.0 ** 40 + 1e-4) == 2.0 ** 40          # what an uncompensated sum would do
+    for _ in range(1000):
+        assert getattr(lib, "dsac_rt_advance")(C.byref(st), ws, 1e-4, 1, 2, C.byref(opt)) == 0
+    assert st.periods == 1000 and abs(st.t - (2.0 ** 40 + 0.1)) <= np.spacing(2.0 ** 40)
 
 
 def test_rt_counters_are_per_call_and_64_bit():

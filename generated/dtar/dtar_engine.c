@@ -581,12 +581,14 @@ static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const ph
     while (t < tmax) {
         casadi_real err, best = -1;
         int hit = -1, fric = 0;
-        if (++steps > opt->max_steps) {
-            /* bounded work whatever the parameters (hybrid.py: MAX_STEPS_PER_PHASE) */
+        if (steps >= opt->max_steps) {
+            /* bounded work whatever the parameters (hybrid.py: MAX_STEPS_PER_PHASE); compared
+             * before the count grows, so that no max_steps can overflow it */
             r.outcome = DTAR_STEP_LIMIT_REACHED;
             r.d = t;
             return r;
         }
+        steps++;
         ws->n_steps++;
         err = rk_step(ws, ph, ws->y, h, ws->ynew, opt, 1);
         if (!(err <= 1) || !all_finite(ws->ynew, n)) {
@@ -876,6 +878,7 @@ int dtar_rt_init(dtar_rt_state* st, int phase, const casadi_real* x, const casad
     int i;
     st->phase = phase;
     st->t = 0;
+    st->t_carry = 0;
     st->disarm = -1;
     st->last_guard = -1;
     st->n_events = 0;
@@ -889,6 +892,14 @@ int dtar_rt_init(dtar_rt_state* st, int phase, const casadi_real* x, const casad
     for (i = 0; i < DTAR_NXA_MAX; i++) st->x[i] = i < PHASES[phase].nx ? x[i] : 0;
     for (i = 0; i < DTAR_NP; i++) st->p[i] = p[i];
     return st->outcome;
+}
+
+/* st->t += d, compensated (Kahan): however many periods, t stays within an ulp of their exact sum
+ * (a float t of 20000 s plus 1 ms would otherwise gain 1.95 ms a period) */
+static void rt_add_time(dtar_rt_state* st, casadi_real d) {
+    casadi_real y = d - st->t_carry, s = st->t + y;
+    st->t_carry = (s - st->t) - y;
+    st->t = s;
 }
 
 /* the real-time stepper enters phase st->phase at ws->y: [p; pre(p)], the
@@ -942,12 +953,12 @@ int dtar_rt_advance(dtar_rt_state* st, dtar_workspace* ws, casadi_real dt, int s
         }
     }
     for (i = 0; i < DTAR_NXA_MAX; i++) st->x[i] = ws->y[i];
-    st->t += dt;
+    rt_add_time(st, dt);
     st->periods++;
     return st->outcome;
 stop:
     /* where the run ended inside this period: k grid steps and h - left of the next */
     for (i = 0; i < DTAR_NXA_MAX; i++) st->x[i] = ws->y[i];
-    st->t += (casadi_real)k * h + (h - left);
+    rt_add_time(st, (casadi_real)k * h + (h - left));
     return st->outcome;
 }

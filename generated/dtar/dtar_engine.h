@@ -184,8 +184,9 @@ typedef struct {
     int phase;
     int outcome;              /* DTAR_COMPLETED while running; else why it stopped (sticky) */
     int disarm;               /* guard that must leave its surface before it fires again, -1 none */
-    casadi_real t;            /* time since rt_init (the real type's resolution: in float about
-                               * 1e-7 of t; count periods for long runs) */
+    casadi_real t;            /* time since rt_init: the compensated sum of the periods, within an
+                               * ulp of the exact sum (in float 1e-7 of t: 8 ms after a day) */
+    casadi_real t_carry;      /* the rounding error of t (Kahan), 0 after rt_init */
     casadi_real x[DTAR_NXA_MAX];
     casadi_real p[DTAR_NP];  /* the parameters; a controller may change them between calls */
     int last_guard;           /* guard of the last event located in the last advance, -1 none */
