@@ -18,6 +18,7 @@ from .periodic import check_periodic_coordinates
 from .functions import Builder
 from .mechanics import S
 from .spec import Spec, load_spec, spec_path
+from .stages import StageClock
 
 GENERATED = Path(__file__).resolve().parent.parent / "generated"
 GENERATOR_VERSION = "1"
@@ -49,12 +50,18 @@ def _num(v):
     return float(repr(float(v)))
 
 
-def derive_model(spec: Spec):
-    phases, resets = mechanics.derive(spec)
-    nd = nondim.analyse(spec)
-    nd_phases = {name: nondim.phase_equations(spec, ph, nd) for name, ph in phases.items()}
-    builder = Builder(spec, phases, resets, nd, nd_phases)
-    section_phase = builder.build_all()
+def derive_model(spec: Spec, clock: StageClock | None = None):
+    clock = clock or StageClock(spec.name)
+    with clock("equations of motion"):
+        phases = {name: mechanics.derive_phase(spec, name) for name in spec.phases}
+    with clock("resets"):
+        resets = mechanics.derive_resets(spec, phases)
+    with clock("nondimensional groups and equations"):
+        nd = nondim.analyse(spec)
+        nd_phases = {name: nondim.phase_equations(spec, ph, nd) for name, ph in phases.items()}
+    with clock("CasADi functions"):
+        builder = Builder(spec, phases, resets, nd, nd_phases)
+        section_phase = builder.build_all()
     return phases, resets, nd, nd_phases, builder, section_phase
 
 
@@ -139,7 +146,10 @@ def _equations_md(spec, phases, resets, nd, nd_phases, defaults_groups):
         impact = None
         if rm.impact_qd is not None:
             impact = [(_latex(q), _latex(v)) for q, v in zip(src.qd, rm.impact_qd)]
+        systems = [{"what": ls.what, "x": _latex(sp.Matrix(ls.unknowns)), "A": _latex(ls.A), "b": _latex(ls.b)}
+                   for ls in rm.solves]
         rl.append({"name": gname, "kind": rm.kind, "source": rm.source, "target": rm.target, "impact": impact,
+                   "systems": systems,
                    "map": [(_symbol_latex(n), _latex(v)) for n, v in zip(dst.state, rm.state_map)],
                    "ref": refs.get(f"reset_{gname}", "")})
     env["resets"] = rl
@@ -188,17 +198,46 @@ def mark_unused_parameters(code: str) -> str:
     return "".join(out)
 
 
-def render_model(spec: Spec) -> dict:
-    """All files of generated/<model>/ as {relative path: bytes}."""
-    phases, resets, nd, nd_phases, builder, section_phase = derive_model(spec)
+def render_model(spec: Spec, clock: StageClock | None = None) -> dict:
+    """All files of generated/<model>/ as {relative path: bytes}; `clock` times the stages."""
+    clock = clock or StageClock(spec.name)
+    phases, resets, nd, nd_phases, builder, section_phase = derive_model(spec, clock)
     p0 = [p.default for p in spec.parameters]
     gvals = [float(v) for v in builder.functions["params_to_groups"](p0).full().ravel()]
     files = {}
     desc = _description(spec, phases, nd, builder, section_phase, gvals)
-    check_periodic_coordinates(spec, builder.functions, desc)
+    if any(c.periodic for c in spec.coordinates):
+        with clock("periodic coordinates check"):
+            check_periodic_coordinates(spec, builder.functions, desc)
     files["model.json"] = (json.dumps(desc, indent=1, sort_keys=True) + "\n").encode()
-    files["equations.md"] = _equations_md(spec, phases, resets, nd, nd_phases, gvals).encode()
+    with clock("equations.md"):
+        files["equations.md"] = _equations_md(spec, phases, resets, nd, nd_phases, gvals).encode()
+    with clock("C code of the functions"):
+        _functions_code(spec, builder, files)
+    hdr = _TEMPLATES.get_template("model.h.j2").render(
+        name=spec.name, NAME=spec.name.upper(), guard=f"{spec.name.upper()}_MODEL_H",
+        parameters=[{"name": p.name, "unit": p.unit, "description": p.description, "c_default": repr(p.default)}
+                    for p in spec.parameters],
+        phases=[{"name": n, "state": ph.state} for n, ph in phases.items()])
+    files[f"{spec.name}_model.h"] = hdr.encode()
+    # the compiled hybrid engine (issue 8): its own CasADi functions and the C99 stepper/map
+    from .engine import render_engine
+    with clock("compiled engine"):
+        files.update(render_engine(spec.name, builder.functions, desc))
+    manifest = {
+        "model": spec.name, "spec": f"modelgen/specs/{spec.path.name}", "spec_sha256": spec.sha256,
+        "generator": {"modelgen": GENERATOR_VERSION, "sympy": sp.__version__, "casadi": ca.__version__,
+                      "jinja2": jinja2.__version__},
+        "parameters": {p.name: {"unit": p.unit, "default": p.default} for p in spec.parameters},
+        "files": {k: hashlib.sha256(v).hexdigest() for k, v in sorted(files.items())},
+        "function_order": sorted(builder.functions),
+    }
+    files["manifest.json"] = (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode()
+    return files
 
+
+def _functions_code(spec, builder, files):
+    """functions.casadi and <model>_functions.{c,h} into `files`."""
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "functions.casadi")
         ser = ca.FileSerializer(path)
@@ -218,36 +257,21 @@ def render_model(spec: Spec) -> dict:
             files[cname + ".h"] = Path(cname + ".h").read_bytes()
         finally:
             os.chdir(cwd)
-    hdr = _TEMPLATES.get_template("model.h.j2").render(
-        name=spec.name, NAME=spec.name.upper(), guard=f"{spec.name.upper()}_MODEL_H",
-        parameters=[{"name": p.name, "unit": p.unit, "description": p.description, "c_default": repr(p.default)}
-                    for p in spec.parameters],
-        phases=[{"name": n, "state": ph.state} for n, ph in phases.items()])
-    files[f"{spec.name}_model.h"] = hdr.encode()
-    # the compiled hybrid engine (issue 8): its own CasADi functions and the C99 stepper/map
-    from .engine import render_engine
-    files.update(render_engine(spec.name, builder.functions, desc))
-    manifest = {
-        "model": spec.name, "spec": f"modelgen/specs/{spec.path.name}", "spec_sha256": spec.sha256,
-        "generator": {"modelgen": GENERATOR_VERSION, "sympy": sp.__version__, "casadi": ca.__version__,
-                      "jinja2": jinja2.__version__},
-        "parameters": {p.name: {"unit": p.unit, "default": p.default} for p in spec.parameters},
-        "files": {k: hashlib.sha256(v).hexdigest() for k, v in sorted(files.items())},
-        "function_order": sorted(builder.functions),
-    }
-    files["manifest.json"] = (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode()
-    return files
 
 
-def write_model(model: str, out_root: Path = GENERATED, check: bool = False):
-    """Regenerate one built-in model. With check=True nothing is written; returns the stale paths."""
-    return write_spec(spec_path(model), out_root, check)
+def write_model(model: str, out_root: Path = GENERATED, check: bool = False, log=None):
+    """Regenerate one built-in model. With check=True nothing is written; returns the stale paths.
+    `log`: a stream for the time of each derivation stage (climb derive: stderr)."""
+    return write_spec(spec_path(model), out_root, check, log)
 
 
-def write_spec(path, out_root: Path = GENERATED, check: bool = False):
+def write_spec(path, out_root: Path = GENERATED, check: bool = False, log=None):
     """Derive the spec at `path` into out_root/<model name>/; returns the stale (or written) paths."""
-    spec = load_spec(path)
-    files = render_model(spec)
+    clock = StageClock(Path(path).stem, log)
+    with clock("reading the spec"):
+        spec = load_spec(path)
+    clock.model = spec.name
+    files = render_model(spec, clock)
     out = Path(out_root) / spec.name
     stale = []
     for rel, data in sorted(files.items()):

@@ -188,6 +188,12 @@ class Builder:
             src = self.phases[rm.source]
             x, env = self.phase_env(src)
             conv = SympyToCasadi(env)
+            for ls in rm.solves:
+                # a closed form over the derivation's budget (modelgen.linsolve): solved here, in the graph
+                sol = ca.solve(conv.matrix(ls.A.xreplace(src.prescribed_subs)),
+                               conv.matrix(ls.b.xreplace(src.prescribed_subs)))
+                for i, u in enumerate(ls.unknowns):
+                    conv.env[u] = sol[i]
             xp = conv.matrix(rm.state_map.xreplace(src.prescribed_subs))
             self.add(f"reset_{gname}", [x, self.p], ["x", "p"], [xp], ["x_plus"],
                      f"reset at guard {gname}: {rm.kind} from {rm.source} to {rm.target}")

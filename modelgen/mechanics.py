@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 from sympy.simplify.fu import TR10, TR10i
 
+from .linsolve import LinearSystem, closed_form_affordable, placeholders
 from .spec import Spec
 
 
@@ -243,8 +244,11 @@ class ResetModel:
     source: str
     target: str
     kind: str
-    state_map: sp.Matrix          # target state in terms of source state symbols
-    impact_qd: sp.Matrix | None = None   # post-impact velocities before the flip (source coords)
+    state_map: sp.Matrix          # target state in terms of source state symbols (and of `solves`' unknowns)
+    impact_qd: sp.Matrix | None = None   # post-impact velocities before the flip (source coords), closed form
+    # linear systems solved at run time, in order, before state_map is evaluated: their unknowns
+    # appear in state_map (modelgen.linsolve: a closed form over the budget)
+    solves: list = field(default_factory=list)
 
 
 def _flip_subs(spec, flip, phase: PhaseModel):
@@ -269,6 +273,7 @@ def derive_reset(spec: Spec, guard, phases: dict) -> ResetModel:
     q = list(src.q)
     qd = list(src.qd)
     impact_qd = None
+    solves = []
     if rs.kind == "plastic_impact":
         cm = spec.contacts[rs.contact]
         P = sp.Matrix([e.xreplace({S(k): v for k, v in src.base.items()}) for e in cm.point])
@@ -282,9 +287,13 @@ def derive_reset(spec: Spec, guard, phases: dict) -> ResetModel:
         rows = [(nv.T * src.M) for nv in N]
         lhs = sp.Matrix.vstack(*rows, A) if rows else A
         rhs = sp.Matrix.vstack(*[r * sp.Matrix(src.qd) for r in rows], -Ap_phi) if rows else -Ap_phi
-        sol = lhs.LUsolve(rhs)
-        impact_qd = sol.applyfunc(sp.cancel)
-        qd = list(impact_qd)
+        if closed_form_affordable(lhs, rhs):
+            sol = lhs.LUsolve(rhs)
+            impact_qd = sol.applyfunc(sp.cancel)
+            qd = list(impact_qd)
+        else:
+            qd = placeholders([v.name for v in src.qd])
+            solves.append(LinearSystem(qd, lhs, rhs, f"post-impact velocities of reset {rs.name}"))
     if rs.flip:
         # flip acts on the post-impact state
         fl_q, fl_qd, fl_anc, fl_clk = _flip_subs(spec, rs.flip, src)
@@ -322,16 +331,22 @@ def derive_reset(spec: Spec, guard, phases: dict) -> ResetModel:
         tsub.update({a: b for a, b in zip(dst.anchors, anc_t)})
         J_t = J_t.xreplace(tsub)
         bd = sp.Matrix([base_dot[c.name] for c in spec.coordinates])
-        qd_t = list((J_t.inv() * bd).applyfunc(trig_simplify)) if J_t != sp.eye(len(dst.q)) else list(bd)
+        if J_t == sp.eye(len(dst.q)):
+            qd_t = list(bd)
+        elif closed_form_affordable(J_t, bd):
+            qd_t = list((J_t.inv() * bd).applyfunc(trig_simplify))
+        else:
+            qd_t = placeholders([v.name for v in dst.qd], "__target")
+            solves.append(LinearSystem(qd_t, J_t, bd, f"velocities in phase {dst.name} after reset {rs.name}"))
         q, qd, anc = q_t, qd_t, anc_t
     state = sp.Matrix(list(q) + list(qd) + list(anc) + list(clk))
-    return ResetModel(rs.name, guard.name, src.name, dst.name, rs.kind, state, impact_qd)
+    return ResetModel(rs.name, guard.name, src.name, dst.name, rs.kind, state, impact_qd, solves)
+
+
+def derive_resets(spec: Spec, phases: dict) -> dict:
+    return {gname: derive_reset(spec, gd, phases) for gname, gd in spec.guards.items() if gd.outcome is None}
 
 
 def derive(spec: Spec):
     phases = {name: derive_phase(spec, name) for name in spec.phases}
-    resets = {}
-    for gname, gd in spec.guards.items():
-        if gd.outcome is None:
-            resets[gname] = derive_reset(spec, gd, phases)
-    return phases, resets
+    return phases, derive_resets(spec, phases)
