@@ -80,7 +80,9 @@ class Robot:
         return orbit_to_dict(self.model, orbit)
 
 
-def load(name: str, root=None, **settings) -> Robot:
-    """A built-in model (or one derived with `climb derive SPEC --out ROOT`) with settings applied."""
-    m = load_model(name, root=root)
+def load(name: str, root=None, models=None, **settings) -> Robot:
+    """A model with settings applied: a built-in name, a name in the `models` folders (or in
+    CLIMB_MODELS), a path to a derived model's folder, or `name` under `root` (where
+    `climb derive SPEC --out ROOT` wrote it)."""
+    m = load_model(name, root=root, models=models)
     return Robot(m, m.with_params(settings))

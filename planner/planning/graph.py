@@ -26,7 +26,7 @@ import numpy as np
 
 from ..sim.batch import batch_map, compiled_engine
 from .cellmap import Attractor, Chart, Grid, basins_many, erode, margin_at
-from ..sim.model import Model, ModelError, load_model, parse_value
+from ..sim.model import Model, ModelError, load_model, model_reference, parse_value
 from ..sim.progress import Progress
 from .tasks import run_batched, run_tasks
 
@@ -253,7 +253,8 @@ def build_graph(model: Model, section: str, controller, terrain, settings=None, 
     if len(lo) != chart.ndim:
         raise ModelError(f"--region needs {chart.ndim} ranges ({', '.join(chart.keep)}), got {len(lo)}")
     grid = Grid(lo, hi, grid_shape)
-    tasks = [{"model": model.name, "root": None if root is None else str(root), "params": [float(v) for v in p],
+    mname, root = model_reference(model) if root is None else (model.name, str(root))
+    tasks = [{"model": mname, "root": root, "params": [float(v) for v in p],
               "section": section, "keep": chart.keep if chart.solve else None, "ref": chart.ref,
               "grid": grid.to_dict(), "maps": int(maps), "strict_entry": bool(strict_entry),
               "iterations": int(iterations)} for p in plist]
@@ -396,7 +397,8 @@ def simulated_edges(tg, leaps=40, scheduler=None, workers=None, cache=None, root
     for c in cands:
         by_source.setdefault(c[0].id, []).append(c)
     groups = list(by_source.values())
-    tasks = [{"model": tg.model.name, "root": None if root is None else str(root), "section": tg.chart.section.name,
+    mname, root = model_reference(tg.model) if root is None else (tg.model.name, str(root))
+    tasks = [{"model": mname, "root": root, "section": tg.chart.section.name,
               "keep": tg.chart.keep if tg.chart.solve else None, "ref": tg.chart.ref, "strict_entry": tg.strict_entry,
               "leaps": int(leaps), "starts": [list(map(float, s.attractor["points"][0])) for s, _d, _k in grp],
               "params": [[float(v) for v in d.params] for _s, d, _k in grp]} for grp in groups]
@@ -449,6 +451,8 @@ def load_graph(path, model=None) -> TransitionGraph:
     except ValueError as exc:
         raise ModelError(f"graph file {path} is not JSON: {exc}") from None
     try:
+        if model is not None and d["model"] != model.name:
+            raise ModelError(f"graph file {path} is a graph of {d['model']}, not {model.name}")
         m = model or load_model(d["model"])
         sec = d["section"]
         chart = Chart(m, sec["name"], keep=sec["chart"] if sec.get("solved") else None, ref=sec.get("reference"))

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -132,11 +133,62 @@ class Model:
         return self.desc["phases"][phase]["state"]
 
 
+MODELS_ENV = "CLIMB_MODELS"     # an os.pathsep-separated list of folders of derived models
+
+
+def model_search_path(models=None) -> list:
+    """Where a model name is looked for, in order: the --models folders (`models`: one folder or
+    a list), the CLIMB_MODELS folders, then the built-in generated/."""
+    if models is None:
+        dirs = []
+    elif isinstance(models, (str, os.PathLike)):
+        dirs = [models]
+    else:
+        dirs = list(models)
+    dirs += [d for d in os.environ.get(MODELS_ENV, "").split(os.pathsep) if d]
+    return [Path(d) for d in dirs] + [GENERATED]
+
+
+def _looks_like_path(name: str) -> bool:
+    seps = [os.sep] + ([os.altsep] if os.altsep else [])
+    return any(c in name for c in seps) or name.startswith(".") or name.endswith(".toml")
+
+
+def resolve_model(name, models=None) -> Path:
+    """The folder of a derived model (the one with its model.json).
+
+    `name` is a built-in model name, a name found in one of the `models` folders or the
+    CLIMB_MODELS folders (where `climb derive SPEC --out DIR` put it: DIR/<name>/), or a path to
+    the model's folder, relative or absolute. A name is looked for in model_search_path(models)
+    in order, then as a folder of the working directory. The error says where it looked."""
+    text = str(name)
+    if not text.strip():
+        raise ModelError("no model given (a built-in name, a name in --models DIR, or a path)")
+    if text.endswith(".toml"):
+        raise ModelError(f"{text} is a spec file: derive it first (climb derive {text} --out DIR), "
+                         "then give the model as DIR/<name> or with --models DIR")
+    if isinstance(name, os.PathLike) or _looks_like_path(text):
+        path = Path(text).expanduser()
+        if (path / "model.json").is_file():
+            return path.resolve()
+        why = "no such folder" if not path.exists() else "no model.json there"
+        raise ModelError(f"no model at {text} ({why}; climb derive SPEC --out DIR writes DIR/<name>/)")
+    searched = model_search_path(models)
+    for d in searched:
+        if (d / text / "model.json").is_file():
+            return (d / text).resolve()
+    if (Path(text) / "model.json").is_file():
+        return Path(text).resolve()
+    user = [str(d) for d in searched if d != GENERATED]
+    where = (f"in {', '.join(user)} (--models, {MODELS_ENV}) and " if user else "") + f"in the built-in {GENERATED}"
+    raise ModelError(f"unknown model '{text}': no {text}/model.json {where} nor in the working directory "
+                     f"(built-in: {', '.join(available_models()) or 'none; run climb derive --all'}; "
+                     "a derived model: --models DIR or a path)")
+
+
 @lru_cache(maxsize=None)
-def _load(name: str, root: str | None = None):
-    path = (Path(root) if root else GENERATED) / name
-    if not (path / "model.json").exists():
-        raise ModelError(f"unknown model '{name}' (available: {', '.join(available_models()) or 'none; run climb derive --all'})")
+def _load(path: str):
+    path = Path(path)
     desc = json.loads((path / "model.json").read_text())
     order = json.loads((path / "manifest.json").read_text())["function_order"]
     des = ca.FileDeserializer(str(path / "functions.casadi"))
@@ -146,9 +198,27 @@ def _load(name: str, root: str | None = None):
     return desc, funcs, path
 
 
-def load_model(name: str, root=None) -> Model:
-    """A model from generated/ (or from `root`, where `climb derive SPEC --out ROOT` wrote it)."""
-    desc, funcs, path = _load(name, None if root is None else str(root))
-    m = Model(name, desc, funcs, path)
+def model_reference(model: Model):
+    """(name, root) with which load_model(name, root=root) loads `model` again (in a worker
+    process): (its name, None) for a built-in model, else its folder's name and parent."""
+    if model.path.parent == GENERATED.resolve():
+        return model.name, None
+    return model.path.name, str(model.path.parent)
+
+
+def load_model(name, root=None, models=None) -> Model:
+    """A derived model: `name` as resolve_model reads it (a built-in name, a name in the `models`
+    folders or CLIMB_MODELS, or a path); with `root`, the model root/name (where
+    `climb derive SPEC --out ROOT` wrote it). Its name is the spec's (model.json), which the
+    compiled engine's symbols carry, whatever the folder is called."""
+    if root is not None:
+        path = Path(root) / str(name)
+        if not (path / "model.json").is_file():
+            raise ModelError(f"unknown model '{name}': no {path / 'model.json'}")
+        path = path.resolve()
+    else:
+        path = resolve_model(name, models)
+    desc, funcs, path = _load(str(path))
+    m = Model(desc.get("name", path.name), desc, funcs, path)
     m.params = m.default_params()
     return m
