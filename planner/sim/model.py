@@ -180,10 +180,10 @@ def resolve_model(name, models=None) -> Path:
     if (Path(text) / "model.json").is_file():
         return Path(text).resolve()
     user = [str(d) for d in searched if d != GENERATED]
-    where = (f"in {', '.join(user)} (--models, {MODELS_ENV}) and " if user else "") + f"in the built-in {GENERATED}"
-    raise ModelError(f"unknown model '{text}': no {text}/model.json {where} nor in the working directory "
+    where = (f"in {', '.join(user)} (--models, {MODELS_ENV}), " if user else "") + f"in the built-in models {GENERATED}"
+    raise ModelError(f"unknown model '{text}': looked for {text}/model.json {where} and in the working directory "
                      f"(built-in: {', '.join(available_models()) or 'none; run climb derive --all'}; "
-                     "a derived model: --models DIR or a path)")
+                     f"a derived model: --models DIR, {MODELS_ENV} or its folder's path)")
 
 
 @lru_cache(maxsize=None)
