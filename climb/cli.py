@@ -106,7 +106,7 @@ def cmd_derive(args):
         t = time.perf_counter()
         spec_file = Path(args.model)
         out_root = Path(args.out) if args.out else GENERATED
-        stale = write_spec(spec_file, out_root, check=args.check)
+        stale = write_spec(spec_file, out_root, check=args.check, log=sys.stderr)
         print(f"{spec_file}: {len(stale)} file(s) {'stale' if args.check else 'written'} under {out_root} "
               f"({time.perf_counter() - t:.1f} s)", file=sys.stderr)
         if args.json:
@@ -121,7 +121,7 @@ def cmd_derive(args):
     t0 = time.perf_counter()
     for name in names:
         t = time.perf_counter()
-        stale = write_model(name, check=args.check)
+        stale = write_model(name, check=args.check, log=sys.stderr)
         stale_all[name] = stale
         verb = "stale" if args.check else "written"
         print(f"{name}: {len(stale)} file(s) {verb} ({time.perf_counter() - t:.1f} s)", file=sys.stderr)
@@ -134,7 +134,7 @@ def cmd_derive(args):
 
 def cmd_params(args):
     from climb.planner.sim.model import load_model
-    m = load_model(args.model)
+    m = load_model(args.model, models=args.models)
     p = m.with_params(_settings(args.set))
     g = m.groups(p)
     if args.json:
@@ -296,7 +296,7 @@ def _guesses(args):
 
 def _model_and_params(args):
     from climb.planner.sim.model import load_model
-    m = load_model(args.model)
+    m = load_model(args.model, models=args.models)
     settings, controls = _split_controls(m, _settings(args.set))
     p = m.with_params(settings)
     if controls:
@@ -510,7 +510,7 @@ def cmd_audit(args):
 def cmd_export_c(args):
     from climb.planner.export.c_package import export_c
     from climb.planner.sim.model import load_model
-    m = load_model(args.model)
+    m = load_model(args.model, models=args.models)
     if m.desc.get("phases") is None:
         raise CliError(f"model {m.name} has no phases")
     summary = export_c(m, args.out, _settings(args.set))
@@ -759,7 +759,7 @@ def _graph_from_args(args):
     from climb.planner.planning.cellmap import Chart, parse_grid
     from climb.planner.planning.graph import build_graph
     from climb.planner.sim.model import load_model
-    m = load_model(args.model)
+    m = load_model(args.model, models=args.models)
     section = _default_section(m, args.section)
     keep = [k.strip() for k in args.chart.split(",")] if args.chart else None
     chart = Chart(m, section, keep=keep, ref=args.chart_ref)
@@ -831,9 +831,8 @@ def cmd_plan(args):
     from climb.planner.planning.plan import parse_node, plan, plan_sequence
     from climb.planner.planning.terrain import load_terrain
     if args.graph:
-        tg = load_graph(args.graph)
-        if tg.model.name != args.model:
-            raise CliError(f"graph file {args.graph} is a graph of {tg.model.name}, not {args.model}")
+        from climb.planner.sim.model import load_model
+        tg = load_graph(args.graph, model=load_model(args.model, models=args.models))
     else:
         if args.terrain_sequence:
             load_terrain(args.terrain_sequence)     # a bad file fails before any basin is computed
@@ -1081,6 +1080,9 @@ def build_parser():
     s.add_argument("--search", default="dijkstra", choices=("dijkstra", "astar"))
     s.add_argument("--plot", metavar="FILE.png", help="the simulated run (graph figures beside it)")
     s.set_defaults(func=cmd_plan)
+    for name in ("params", "fixed-point", "simulate", "export-c", "continue", "sweep", "graph", "plan"):
+        sub.choices[name].add_argument("--models", action="append", metavar="DIR", help="a folder of derived models "
+                                       "(climb derive SPEC --out DIR; repeatable; also $CLIMB_MODELS)")
     return ap
 
 
