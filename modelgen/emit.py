@@ -89,7 +89,8 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
         desc["phases"][name] = {
             "state": ph.state, "n_coordinates": ph.n,
             "coordinates": [c.name for c in sp_ph.coordinates], "anchors": [a.name for a in sp_ph.anchors],
-            "contacts": [{"name": c.name, "kind": c.kind, "normal": list(c.normal)} for c in ph.contacts],
+            "contacts": [{"name": c.name, "kind": c.kind,
+                          "normal": [v if isinstance(v, float) else str(v) for v in c.normal]} for c in ph.contacts],
             "prescribed": list(spec.prescribed), "description": sp_ph.description,
             "clock_index": ph.state.index(spec.clock["name"]) if spec.clock else None,
             "timeout_outcome": sp_ph.timeout_outcome,
@@ -99,6 +100,8 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
         desc["guards"][gname] = {"phase": gd.phase, "direction": gd.direction, "next": gd.next, "reset": gd.reset,
                                  "outcome": gd.outcome, "expr": str(gd.expr), "description": gd.description,
                                  "at_entry": gd.at_entry}
+        if gd.enabled:
+            desc["guards"][gname]["enabled_when"] = [str(e) for e in gd.enabled]
     for gname, gd in spec.guards.items():
         if gd.outcome is None:
             rs = spec.resets[gd.reset]
@@ -136,7 +139,9 @@ def _equations_md(spec, phases, resets, nd, nd_phases, defaults_groups):
                     "T": _latex(ph.T), "V": _latex(ph.V), "embedding": emb,
                     "ref": refs.get(f"phase_{name}", "")})
     env["phases"] = out
-    env["guards"] = [{"name": g.name, "phase": g.phase, "expr": _latex(g.expr), "direction": g.direction,
+    env["guards"] = [{"name": g.name, "phase": g.phase, "direction": g.direction,
+                      "expr": _latex(g.expr) + "".join(f"$ where ${_latex(e)} > 0" if i == 0 else f"$, ${_latex(e)} > 0"
+                                                       for i, e in enumerate(g.enabled)),
                       "then": (f"`{g.next}` via reset `{g.reset}`" if g.outcome is None else f"outcome `{g.outcome}`")}
                      for g in spec.guards.values()]
     rl = []

@@ -78,6 +78,11 @@ def engine_functions(name: str, funcs: dict, desc: dict) -> list:
         cf = funcs.get(f"{ph}_contact_force")
         if cf is not None:
             add(f"{ph}_contact", [x, p], ["x", "p"], [cf(x, p)[1]], ["nt"])
+        if any(f"guard_{g}_enabled" in funcs for g in guards):
+            # per guard of the phase the least of its enabling conditions (1 for a guard without)
+            en = [ca.mmin(funcs[f"guard_{g}_enabled"](x, p)) if f"guard_{g}_enabled" in funcs else ca.SX(1.0)
+                  for g in guards]
+            add(f"{ph}_enabled", [x, p], ["x", "p"], [ca.vertcat(*en)], ["enabled"])
     for g in sorted(desc["guards"]):
         gd = desc["guards"][g]
         pd = desc["phases"][gd["phase"]]
@@ -131,6 +136,7 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
         has_work = f"{ph}_motor" in desc["functions"]
         gl = [guards.index(g) for g in guards if desc["guards"][g]["phase"] == ph]
         ph_ctx.append({"name": ph, "NAME": _c_ident(ph), "index": i, "nx": nx, "nxa": nx + int(has_work),
+                       "has_enabled": f"{name}_e_{ph}_enabled" in fsize,
                        "has_work": has_work, "guards": gl, "ng": len(gl),
                        "has_contact": f"{ph}_contact_force" in desc["functions"],
                        "n_contact": fsize.get(f"{name}_e_{ph}_contact", 0),
@@ -168,6 +174,7 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
         "np": len(desc["parameters"]), "params": [p["name"] for p in desc["parameters"]],
         "defaults": [repr(float(p["default"])) for p in desc["parameters"]],
         "phases": ph_ctx, "guards": g_ctx, "sections": s_ctx,
+        "has_enabled": any(p["has_enabled"] for p in ph_ctx),
         "outcomes": [{"name": o, "NAME": _c_ident(o), "index": k} for k, o in enumerate(outcomes)],
         "nx_max": nx_max, "nxa_max": max(p["nxa"] for p in ph_ctx),
         "ng_max": max([p["ng"] for p in ph_ctx] + [1]),

@@ -68,7 +68,8 @@ class Builder:
         for i, q in enumerate(ph.qdd):
             conv.env[q] = qdd[i]
         for k in ph.contacts:
-            nx, ny = k.normal
+            # a constant normal stays a float (as the shipped models emit it); one of parameters is converted
+            nx, ny = (v if isinstance(v, float) else c(v) for v in k.normal)
             lx, ly = lam[k.name][0], lam[k.name][1]
             conv.env[S(f"lambda_{k.name}_x")] = lx
             conv.env[S(f"lambda_{k.name}_y")] = ly
@@ -177,6 +178,9 @@ class Builder:
             x, c = converters[gd.phase]
             expr = gd.expr
             gval = c(expr)
+            if gd.enabled:
+                self.add(f"guard_{gname}_enabled", [x, self.p], ["x", "p"], [ca.vertcat(*[c(e) for e in gd.enabled])],
+                         ["conditions"], f"enabling conditions of guard {gname}: it fires only where all are > 0")
             self.add(f"guard_{gname}", [x, self.p], ["x", "p"], [gval], ["g"],
                      f"guard {gname} in phase {gd.phase}: event when g crosses 0 "
                      f"({'rising' if gd.direction > 0 else 'falling' if gd.direction < 0 else 'either way'})")

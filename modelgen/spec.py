@@ -100,8 +100,19 @@ class Body:
 class Contact:
     name: str
     point: tuple
-    normal: tuple
+    normal: tuple              # unit normal into the robot: floats, or sympy expressions of parameters
     kind: str
+    description: str = ""
+    surface: str | None = None  # the surface the normal comes from, when one is named
+
+
+@dataclass
+class Surface:
+    """A straight surface of the environment (a slope, an inclined wall): a point on it and its
+    unit normal, both expressions of the parameters."""
+    name: str
+    point: tuple
+    normal: tuple
     description: str = ""
 
 
@@ -129,6 +140,8 @@ class Guard:
     outcome: str | None
     description: str = ""
     at_entry: str | None = None  # outcome when the guard is already past zero as its phase begins
+    # the guard fires only where every one of these is > 0 (a conjunction; empty: always)
+    enabled: list = field(default_factory=list)
 
 
 @dataclass
@@ -193,6 +206,7 @@ class Spec:
     scales: dict
     groups: list
     raw: dict
+    surfaces: dict = field(default_factory=dict)
 
     @property
     def param_names(self):

@@ -19,7 +19,7 @@ import sympy as sp
 from . import units as U
 from .safe_expr import ExpressionError, parse_expression
 from .spec import (_FUNCTIONS, UNBOUNDED, Body, Contact, Coordinate, Flip, Group, Guard, Parameter, Phase, Reset,
-                   Section, Spec, SpecError, in_range, parse_range)
+                   Section, Spec, SpecError, Surface, in_range, parse_range)
 
 
 class _Reader:
@@ -136,7 +136,7 @@ def _d(t):
 
 _KNOWN_TOP = {"model", "parameters", "coordinates", "clock", "prescribed", "gravity", "bodies",
               "springs", "dampers", "forces", "contacts", "phases", "guards", "resets", "flips",
-              "sections", "scales", "groups", "energy", "references"}
+              "sections", "scales", "groups", "energy", "references", "surfaces"}
 
 
 def read_spec(path) -> Spec:
@@ -306,6 +306,20 @@ def _read_spec(path, data, raw, r) -> Spec:
                 cdim = next(c.dim for c in coords if c.name == cname)
                 phases[phname].embedding[cname] = r.expr(f"{key}.embedding.{cname}", ex, allowed=allowed, unit=cdim)
 
+    # surfaces of the environment: a point and a normal, expressions of the parameters
+    surfaces = {}
+    pnames = {pp.name: pp for pp in params}
+    for sname, sd in r.table("surfaces", raw.get("surfaces")).items():
+        key = f"surfaces.{sname}"
+        sd = r.table(key, sd)
+        point = sd.get("point", ["0", "0"])
+        if not isinstance(point, list) or len(point) != 2:
+            r.fail(key + ".point", "expected a list of two expressions [x, y]")
+        surfaces[sname] = Surface(sname, tuple(r.expr(f"{key}.point[{j}]", v, allowed=pnames, unit=_d(LENGTH))
+                                               for j, v in enumerate(point)),
+                                  _normal(r, key + ".normal", sd.get("normal"), params),
+                                  r.text(key + ".description", sd.get("description"), required=False))
+
     # contacts and their multipliers (thesis sign: M qdd + h = -A^T lambda)
     contacts = {}
     for cname, cd in r.table("contacts", raw.get("contacts")).items():
@@ -317,13 +331,16 @@ def _read_spec(path, data, raw, r) -> Spec:
         point = cd.get("point", [])
         if not isinstance(point, list) or len(point) != 2:
             r.fail(key + ".point", "expected a list of two expressions [x, y]")
-        normal = cd.get("normal")
-        if (not isinstance(normal, list) or len(normal) != 2
-                or not all(isinstance(v, (int, float)) for v in normal) or math.hypot(*normal) == 0):
-            r.fail(key + ".normal", "expected a non-zero constant vector [nx, ny]")
-        n = math.hypot(*normal)
+        surface = None
+        if "surface" in cd:
+            if "normal" in cd:
+                r.fail(key, "give either a normal or a surface (whose normal the contact takes), not both")
+            surface = r.ref(key + ".surface", cd["surface"], surfaces, "surface")
+            normal = surfaces[surface].normal
+        else:
+            normal = _normal(r, key + ".normal", cd.get("normal"), params)
         contacts[cname] = Contact(cname, tuple(r.expr(f"{key}.point[{j}]", p, unit=_d(LENGTH)) for j, p in enumerate(point)),
-                                  (normal[0] / n, normal[1] / n), kind, cd.get("description", ""))
+                                  normal, kind, cd.get("description", ""), surface)
         for suffix in ("n", "t"):
             r.declare(key, f"lambda_{cname}_{suffix}", _d((1, 1, -2)))
     for phname, ph in phases.items():
@@ -429,10 +446,33 @@ def _read_spec(path, data, raw, r) -> Spec:
             r.ref(key + ".reset", reset, resets, "reset")
         elif nxt is not None:
             r.fail(key, "a guard has either an 'outcome' or a 'next' phase, not both")
-        ex = r.expr(key + ".expr", gd.get("expr"))
-        r.dim_of(key + ".expr", ex)
+        if "surface" in gd or "point" in gd:
+            # the signed distance of a point from a surface (positive on the side its normal points to)
+            if "expr" in gd:
+                r.fail(key, "give either expr or a point and a surface (its signed distance), not both")
+            sf = surfaces[r.ref(key + ".surface", gd.get("surface"), surfaces, "surface")]
+            point = gd.get("point")
+            if not isinstance(point, list) or len(point) != 2:
+                r.fail(key + ".point", "expected a list of two expressions [x, y]")
+            pt = [r.expr(f"{key}.point[{j}]", v, unit=_d(LENGTH)) for j, v in enumerate(point)]
+            ex = (pt[0] - sf.point[0]) * sf.normal[0] + (pt[1] - sf.point[1]) * sf.normal[1]
+        else:
+            ex = r.expr(key + ".expr", gd.get("expr"))
+            r.dim_of(key + ".expr", ex)
+        enabled = gd.get("enabled_when", [])
+        if isinstance(enabled, str):
+            enabled = [enabled]
+        if not isinstance(enabled, list) or not all(isinstance(e, str) for e in enabled):
+            r.fail(key + ".enabled_when", "expected an expression or a list of expressions (all must be > 0)")
+        if enabled and gd.get("at_entry"):
+            r.fail(key + ".enabled_when", "a guard with an enabling condition cannot also have at_entry")
+        conds = []
+        for j, e in enumerate(enabled):
+            ce = r.expr(f"{key}.enabled_when[{j}]", e)
+            r.dim_of(f"{key}.enabled_when[{j}]", ce)
+            conds.append(ce)
         guards[gname] = Guard(gname, ph, ex, int(direction), nxt, reset, outcome, gd.get("description", ""),
-                              gd.get("at_entry"))
+                              gd.get("at_entry"), conds)
 
     sections = {}
     for sname, sd in r.table("sections", raw.get("sections")).items():
@@ -489,7 +529,33 @@ def _read_spec(path, data, raw, r) -> Spec:
                 description=model.get("description", ""), parameters=params, coordinates=coords,
                 clock=clock, prescribed=prescribed, gravity=gravity, bodies=bodies, springs=springs,
                 dampers=dampers, forces=forces, contacts=contacts, phases=phases, guards=guards,
-                resets=resets, flips=flips, sections=sections, scales=scales, groups=groups, raw=raw)
+                resets=resets, flips=flips, sections=sections, scales=scales, groups=groups, raw=raw,
+                surfaces=surfaces)
+
+
+def _normal(r, key, normal, params):
+    """A unit normal [nx, ny]: numbers (normalised here, as floats) or expressions of the
+    parameters with one unit (normalised symbolically: (sin(a), cos(a)) stays as written)."""
+    if not isinstance(normal, list) or len(normal) != 2:
+        r.fail(key, "expected a non-zero vector [nx, ny] of numbers or expressions of the parameters")
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in normal):
+        n = math.hypot(*normal)
+        if n == 0 or not math.isfinite(n):
+            r.fail(key, "expected a non-zero finite vector [nx, ny]")
+        return (normal[0] / n, normal[1] / n)
+    comps = [r.expr(f"{key}[{j}]", v, allowed={pp.name: pp for pp in params}) for j, v in enumerate(normal)]
+    dims = [r.dim_of(f"{key}[{j}]", c) for j, c in enumerate(comps)]
+    if not (comps[0].is_zero or comps[1].is_zero) and dims[0] != dims[1]:
+        r.fail(key, f"the components have different units ({U.format_dim(dims[0])} and {U.format_dim(dims[1])})")
+    norm2 = sp.trigsimp(comps[0] ** 2 + comps[1] ** 2)
+    at_defaults = {sp.Symbol(pp.name, real=True): pp.default for pp in params}
+    value = float(norm2.subs(at_defaults)) if norm2.free_symbols <= set(at_defaults) else float("nan")
+    if not (math.isfinite(value) and value > 0):
+        r.fail(key, "the normal is zero (or not finite) at the default parameters")
+    if norm2 == 1:
+        return tuple(comps)
+    norm = sp.sqrt(norm2)
+    return tuple(c / norm for c in comps)
 
 
 def _phase_list(r, key, d, phases):

@@ -31,6 +31,22 @@ DEFAULT_ATOL = 1e-10
 MAX_REFINEMENT = 16
 VERIFY_FACTOR = 1e-2       # the reference integration runs this much tighter than rtol/atol
 MAX_REFERENCE_EVALUATIONS = 200_000   # vector-field calls of one reference run (bounded work)
+# solve_ivp raises any rtol below 100 eps to 100 eps (with a warning): its tightest tolerance
+REFERENCE_RTOL_FLOOR = 100 * np.finfo(float).eps
+
+
+def reference_tolerances(rtol, atol):
+    """(rtol, atol, note) of the reference integration for a check to rtol/atol: VERIFY_FACTOR
+    tighter, but never below what solve_ivp delivers (it clamps rtol at 100 eps); `note` says so
+    when it had to (else None)."""
+    want = rtol * VERIFY_FACTOR
+    if want >= REFERENCE_RTOL_FLOOR:
+        return want, atol * VERIFY_FACTOR, None
+    note = (f"rtol {rtol:g} asks the reference integration for rtol {want:.3g}, below what scipy's solve_ivp "
+            f"can deliver (it clamps rtol at 100 eps = {REFERENCE_RTOL_FLOOR:.3g}); the reference runs at "
+            f"{REFERENCE_RTOL_FLOOR:.3g}, its tightest, so it is less than {1 / VERIFY_FACTOR:g} times tighter "
+            f"than the check (rtol >= {REFERENCE_RTOL_FLOOR / VERIFY_FACTOR:.3g} keeps that margin)")
+    return REFERENCE_RTOL_FLOOR, atol * VERIFY_FACTOR, note
 
 
 class _Budget(Exception):
@@ -105,12 +121,12 @@ def _reference_events(model, section, desc, G, sched, p_cur, x, phase, stop, clo
             # the start lies on the stop guard: leave its surface before arming it
             delta = 1e-6 * scale_t
             others = [g for g in guards if g != stop]
-            hit, t, x = _segment(model, f, others, x, p_cur, t, t + delta, rtol, atol)
+            hit, t, x = _segment(model, f, others, x, p_cur, t, t + delta, rtol, atol, delta)
             if hit is not None:
                 guards = []   # an event in the first microsecond: handled below
         first = False
         if guards:
-            hit, t, x = _segment(model, f, guards, x, p_cur, t, t_start + T, rtol, atol)
+            hit, t, x = _segment(model, f, guards, x, p_cur, t, t_start + T, rtol, atol, 1e-6 * scale_t)
         if hit is None:
             return None, desc["phases"][phase].get("timeout_outcome") or f"no_event_in_{phase}", names
         names.append(hit)
@@ -133,7 +149,26 @@ def _reference_events(model, section, desc, G, sched, p_cur, x, phase, stop, clo
     return None, "too_many_events", names
 
 
-def _segment(model, f, guards, x, p, t0, t1, rtol, atol):
+def _segment(model, f, guards, x, p, t0, t1, rtol, atol, delta=None):
+    """(guard or None, t, x) of the first crossing of an enabled guard in (t0, t1]. A crossing
+    where the guard's enabling condition fails (guard_<g>_enabled) is passed: the run goes on
+    from it with that guard left out for `delta`, so that it must come back to zero to fire."""
+    delta = delta if delta is not None else 1e-9 * max(t1 - t0, 1e-300)
+    while True:
+        hit, t, xe = _segment_once(model, f, guards, x, p, t0, t1, rtol, atol)
+        en = model.functions.get(f"guard_{hit}_enabled") if hit is not None else None
+        if en is None or np.all(_vec(en(xe, p)) > 0):
+            return hit, t, xe
+        t_on = min(t + delta, t1)
+        if not t_on > t:
+            return None, t, xe
+        hit, t, xe = _segment(model, f, [g for g in guards if g != hit], xe, p, t, t_on, rtol, atol, delta)
+        if hit is not None or t >= t1:
+            return hit, t, xe
+        x, t0 = xe, t
+
+
+def _segment_once(model, f, guards, x, p, t0, t1, rtol, atol):
     evs = []
     for g in guards:
         gf = model.f(f"guard_{g}")
@@ -162,21 +197,39 @@ def _relative_error(section, a, b, rtol, atol):
 
 def find_verified_fixed_point(model: Model, section_name: str, p, period=1, guesses=None, controls=None,
                               strict_entry=True, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL,
-                              max_refinement=MAX_REFINEMENT):
-    """find_fixed_point, then the independent check above; Orbit.accuracy says how close."""
+                              max_refinement=MAX_REFINEMENT, search=None, verify_others=False):
+    """find_fixed_point, then the independent check above; Orbit.accuracy says how close.
+
+    The other orbits the search found are in Orbit.others (planner.sim.shooting.find_fixed_point);
+    with verify_others each of them is verified the same way (its accuracy; an AccuracyError
+    leaves it with accuracy {"verified": False, "reason": ...})."""
     if not (np.isfinite(rtol) and np.isfinite(atol) and rtol > 0 and atol > 0):
         raise ModelError(f"rtol and atol must be positive finite numbers, got rtol={rtol}, atol={atol}")
     section = Section(model, section_name)
     factor = 1
     m = refined(model, factor) if getattr(model, "step_refinement", 1) != 1 else model
     orbit = find_fixed_point(m, section_name, p, period=period, guesses=guesses, controls=controls,
-                             strict_entry=strict_entry)
+                             strict_entry=strict_entry, search=search)
+    others = orbit.others
+    if verify_others:
+        checked = []
+        for o in others:
+            try:
+                checked.append(find_verified_fixed_point(model, section_name, p, period=period, guesses=[o.points[0]],
+                                                         controls=controls, strict_entry=strict_entry, rtol=rtol,
+                                                         atol=atol, max_refinement=max_refinement))
+            except AccuracyError as exc:
+                o.accuracy = {"verified": False, "reason": str(exc)}
+                checked.append(o)
+            except NoOrbit:
+                checked.append(o)
+        others = checked
     history = []
+    ref_rtol, ref_atol, note = reference_tolerances(rtol, atol)
     while True:
         s = orbit.points[0]
         ref, outcome, names = reference_map(model, section, s, p, leaps=period, controls=controls,
-                                            strict_entry=strict_entry, rtol=rtol * VERIFY_FACTOR,
-                                            atol=atol * VERIFY_FACTOR)
+                                            strict_entry=strict_entry, rtol=ref_rtol, atol=ref_atol)
         same_events = [g for _t, g in orbit.events] == names
         err = _relative_error(section, ref, s, rtol, atol) if ref is not None else float("inf")
         history.append({"step_refinement": factor, "error_over_tolerance": err})
@@ -187,7 +240,7 @@ def find_verified_fixed_point(model: Model, section_name: str, p, period=1, gues
                    "the reference integration crosses other guards" if not same_events else
                    f"the section map differs from the reference by {err:.3g} times atol + rtol|s|")
             raise AccuracyError(f"the orbit could not be verified to rtol={rtol:g}, atol={atol:g} with up to "
-                                f"{max_refinement}x refined steps: {why}")
+                                f"{max_refinement}x refined steps: {why}" + (f" ({note})" if note else ""))
         factor *= 2
         m = refined(model, factor)
         try:
@@ -213,13 +266,15 @@ def find_verified_fixed_point(model: Model, section_name: str, p, period=1, gues
         "method": "independent re-integration of the section map: scipy solve_ivp DOP853 "
                   "(adaptive, embedded error estimate) with scipy event location",
         "rtol": rtol, "atol": atol,
-        "reference_rtol": rtol * VERIFY_FACTOR, "reference_atol": atol * VERIFY_FACTOR,
+        "reference_rtol": ref_rtol, "reference_atol": ref_atol,
+        **({"reference_note": note} if note else {}),
         "map_difference": float(np.max(np.abs(section.diff(ref, orbit.points[0])))),
         "error_over_tolerance": history[-1]["error_over_tolerance"],
         "step_refinement": factor,
         "refinements": history,
         "multiplier_difference_at_half_step": mult_diff,
     }
+    orbit.others = others
     return orbit
 
 
@@ -231,10 +286,11 @@ def verify_simulation(model: Model, section: Section, s0, p, section_points, out
     from any second integration, and the numbers say by how much, leap by leap.
     """
     ref_points: list = []
+    ref_rtol, ref_atol, note = reference_tolerances(rtol, atol)
     try:
         _img, ref_outcome, _names = reference_map(model, section, s0, p, leaps=leaps, controls=controls,
-                                                  strict_entry=strict_entry, rtol=rtol * VERIFY_FACTOR,
-                                                  atol=atol * VERIFY_FACTOR, changes=changes, points=ref_points)
+                                                  strict_entry=strict_entry, rtol=ref_rtol,
+                                                  atol=ref_atol, changes=changes, points=ref_points)
     except NoOrbit as exc:
         ref_outcome = f"reference_failed: {exc}"
     n = min(len(ref_points), len(section_points))
@@ -245,7 +301,8 @@ def verify_simulation(model: Model, section: Section, s0, p, section_points, out
     return {
         "method": "independent re-integration: scipy solve_ivp DOP853 (adaptive, embedded error estimate) "
                   "with scipy event location",
-        "rtol": rtol, "atol": atol, "reference_rtol": rtol * VERIFY_FACTOR, "reference_atol": atol * VERIFY_FACTOR,
+        "rtol": rtol, "atol": atol, "reference_rtol": ref_rtol, "reference_atol": ref_atol,
+        **({"reference_note": note} if note else {}),
         "reference_outcome": ref_outcome, "same_outcome": ref_outcome == outcome,
         "reference_leaps": len(ref_points),
         "section_point_differences": diffs,
@@ -273,7 +330,7 @@ def verify_batch(model: Model, section, S, P, result, sample: int = 8, leaps: in
             continue
         try:
             ref, outcome, _ = reference_map(model, section, S[i], P[i], leaps=leaps, strict_entry=strict_entry,
-                                            rtol=rtol * VERIFY_FACTOR, atol=atol * VERIFY_FACTOR)
+                                            rtol=reference_tolerances(rtol, atol)[0], atol=atol * VERIFY_FACTOR)
         except NoOrbit as exc:
             ref, outcome = None, f"reference_failed: {exc}"
         got = result.outcomes[i]

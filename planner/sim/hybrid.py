@@ -167,8 +167,9 @@ class Simulator:
             G = np.array(flow.guard_map(X[:nx, :], p)) if flow.guards else np.zeros((0, STEPS_PER_CHUNK))
             if not np.all(np.isfinite(X)):
                 return "integration_failed", t0 + t, x, (samples_t, samples_x)
-            hit = None
+            best = None
             gprev = gvals
+            h = Dc / STEPS_PER_CHUNK
             for k in range(STEPS_PER_CHUNK):
                 gk = G[:, k]
                 cands = [i for i in idx if _crossed(gprev[i], gk[i], dirs[i])]
@@ -176,32 +177,29 @@ class Simulator:
                     fr = self._friction_violation(phase, X[:nx, k], p, friction)
                     if fr is not None and fr > 0:
                         cands.append(-1)
-                if cands:
-                    hit = (k, cands, gprev.copy(), gk.copy())
+                a, b = k * h, (k + 1) * h
+                for i in cands:
+                    if i == -1:
+                        d, xe = self._refine_friction(flow, x, p, a, b, friction)
+                        name = "left_friction_cone"
+                    else:
+                        d, xe = self._refine(flow, i, x, p, a, b, gprev[i], gk[i])
+                        name = flow.guards[i]
+                        if not flow.enabled_at(i, xe[:nx], p):
+                            continue      # a crossing where the guard's enabling condition fails
+                    if best is None or d < best[0]:
+                        best = (d, xe, name)
+                if best is not None:
                     break
                 gprev = gk
-            if hit is None:
+            if best is None:
                 if record:
-                    h = Dc / STEPS_PER_CHUNK
                     samples_t += [t0 + t + h * (k + 1) for k in range(STEPS_PER_CHUNK)]
                     samples_x += [X[:nx, k].copy() for k in range(STEPS_PER_CHUNK)]
                 x = X[:, -1].copy()
                 gvals = G[:, -1].copy()
                 t += Dc
                 continue
-            k, cands, gp, gk = hit
-            h = Dc / STEPS_PER_CHUNK
-            a, b = k * h, (k + 1) * h
-            best = None
-            for i in cands:
-                if i == -1:
-                    d, xe = self._refine_friction(flow, x, p, a, b, friction)
-                    name = "left_friction_cone"
-                else:
-                    d, xe = self._refine(flow, i, x, p, a, b, gp[i], gk[i])
-                    name = flow.guards[i]
-                if best is None or d < best[0]:
-                    best = (d, xe, name)
             d, xe, name = best
             if record:
                 for j in range(k):

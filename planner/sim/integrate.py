@@ -98,6 +98,8 @@ class PhaseFlow:
         gv = [model.f(f"guard_{g}")(gx, p) for g in self.guards]
         self.guard_values = ca.Function(f"{phase}_guards", [gx, p], [ca.vertcat(*gv)]) if gv else None
         self.guard_map = self.guard_values.map(K) if gv else None
+        # enabling conditions (all > 0 where the guard may fire), None for a guard without
+        self.enabled = [model.functions.get(f"guard_{g}_enabled") for g in self.guards]
         # one call per Newton step of the event search: x(D), g(x(D)) and dg/dD = grad g . f
         self.event_functions = []
         for i, g in enumerate(self.guards):
@@ -105,6 +107,11 @@ class PhaseFlow:
             gval = model.f(f"guard_{g}")(xg, p)
             dgdD = ca.mtimes(model.f(f"guard_{g}_jac")(xg, p), rhs(xg, p))
             self.event_functions.append(ca.Function(f"{phase}_event_{g}", [xa, p, D], [xend, gval, dgdD]))
+
+    def enabled_at(self, i, x, p):
+        """Whether guard i of the phase may fire at state x (its enabling conditions all > 0)."""
+        f = self.enabled[i]
+        return f is None or bool(np.all(np.asarray(f(x, p)).ravel() > 0))
 
     def time_step(self, p):
         f = self.model.functions.get(f"{self.phase}_time_scale")
