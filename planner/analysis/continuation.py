@@ -39,7 +39,7 @@ from scipy import optimize
 
 from ..sim.model import ModelError
 from ..sim.poincare import NoOrbit
-from ..sim.shooting import find_fixed_point
+from ..sim.shooting import find_fixed_point, generic_quantities
 from .problems import ShootingProblem
 
 BIFURCATION_TYPES = ("period_doubling", "fold", "neimark_sacker", "border_collision")
@@ -454,7 +454,7 @@ def branches_to_dict(model_name, parameter, branches, bifs, state_names=None):
         if o is not None:
             d.update({"climb_per_leap": o.climb_per_leap, "work": o.work, "efficiency": o.efficiency,
                       "mean_speed": o.climb_per_leap / (o.flight_time + o.stance_time)
-                      if (o.flight_time + o.stance_time) > 0 else None})
+                      if (o.flight_time + o.stance_time) > 0 else None, **generic_quantities(o)})
         return d
     return {
         "model": model_name, "parameter": parameter,

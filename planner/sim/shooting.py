@@ -41,6 +41,7 @@ class Orbit:
     params: np.ndarray
     trajectory: Trajectory = field(repr=False, default=None)
     accuracy: dict | None = None     # how the orbit was verified (planner.sim.accuracy), when it was
+    others: list = field(repr=False, default_factory=list)   # other orbits the search found, most stable first
 
     @property
     def max_abs_multiplier(self):
@@ -153,16 +154,44 @@ def _sequence_of(tr, section):
 
 
 def find_fixed_point(model, section_name, p, period=1, guesses=None, controls=None, tol=1e-11,
-                     max_iterations=50, warmup=30, strict_entry=True):
-    """Period-k orbit of the section map by shooting; raises NoOrbit with the reason."""
+                     max_iterations=50, warmup=30, strict_entry=True, search=None):
+    """Period-k orbit of the section map by shooting; raises NoOrbit with the reason.
+
+    search="all" (the default without guesses, which are then the section's search box) tries
+    every guess and returns the most stable of the distinct orbits found, the others, most
+    stable first, in its `others`; search="first" (the default with guesses) returns the first
+    orbit found."""
+    orbits = find_fixed_points(model, section_name, p, period=period, guesses=guesses, controls=controls, tol=tol,
+                               max_iterations=max_iterations, warmup=warmup, strict_entry=strict_entry,
+                               search=search)
+    best = orbits[0]
+    best.others = orbits[1:]
+    return best
+
+
+def _same_orbit(section, s, orbit):
+    """Whether section point s lies on `orbit` (any of its points: a period-k orbit may be met at
+    any phase), to a millionth of the point's size."""
+    return any(np.max(np.abs(section.diff(s, q))) <= 1e-6 * (1.0 + float(np.max(np.abs(q)))) for q in orbit.points)
+
+
+def find_fixed_points(model, section_name, p, period=1, guesses=None, controls=None, tol=1e-11,
+                      max_iterations=50, warmup=30, strict_entry=True, search=None):
+    """The distinct period-k orbits found from the guesses (default: the search box), the most
+    stable (least max |multiplier|) first; raises NoOrbit when there is none. See find_fixed_point."""
     section = Section(model, section_name)
     sim = Simulator(model, strict_entry=strict_entry)
+    if search is None:
+        search = "all" if guesses is None or len(guesses) == 0 else "first"
+    if search not in ("all", "first"):
+        raise ModelError(f"search must be 'all' or 'first', got {search!r}")
     if guesses is None or len(guesses) == 0:
         guesses = default_guesses(model, section, p, sim=sim)
         if not guesses:
             raise NoOrbit(f"no period-{period} orbit of {model.name} on section {section_name}: "
                           "no point of the search box completes a single map")
     reasons = []
+    found: list = []
     for g in guesses:
         g = np.asarray(g, dtype=float).ravel()
         if len(g) != len(section.state_names) or not np.all(np.isfinite(g)):
@@ -181,10 +210,19 @@ def find_fixed_point(model, section_name, p, period=1, guesses=None, controls=No
                 break
             settled = r.s
         for start in ([settled, s] if not np.allclose(settled, s) else [s]):
+            if any(_same_orbit(section, start, o) for o in found):
+                continue              # it would converge to an orbit already found
             try:
-                return _shoot_from(model, section, sim, start, p, period, controls, tol, max_iterations)
+                orbit = _shoot_from(model, section, sim, start, p, period, controls, tol, max_iterations)
             except NoOrbit as exc:
                 reasons.append(str(exc))
+                continue
+            if search == "first":
+                return [orbit]
+            if not any(_same_orbit(section, orbit.points[0], o) for o in found):
+                found.append(orbit)
+    if found:
+        return sorted(found, key=lambda o: o.max_abs_multiplier)
     reason = max(set(reasons), key=reasons.count) if reasons else "no starting guess"
     raise NoOrbit(f"no period-{period} orbit of {model.name} on section {section_name}: {reason}")
 
@@ -351,8 +389,33 @@ def default_guesses(model, section, p, samples=128, keep=6, sim=None):
     return [np.array(s) for _d, s in ranked[:keep]]
 
 
-def orbit_to_dict(model, orbit: Orbit) -> dict:
-    """The JSON form of an orbit (climb fixed-point --json)."""
+def generic_quantities(orbit: Orbit) -> dict:
+    """Names for any robot, beside the climbing ones (climb_per_leap, flight_time, stance_time):
+    the height change over one period of the orbit (all its section crossings), the time of
+    each phase over the period by the phase's name, and the period's duration."""
+    durations: dict = {}
+    for phase, d in orbit.durations:
+        durations[phase] = durations.get(phase, 0.0) + float(d)
+    return {"height_change_per_period": float(np.sum(orbit.leap_climbs)), "phase_durations": durations,
+            "period_duration": float(sum(durations.values()))}
+
+
+def orbit_summary(orbit: Orbit) -> dict:
+    """An orbit in brief: its points, multipliers and stability (the other orbits of a search)."""
+    return {"points": [[float(v) for v in pt] for pt in orbit.points],
+            "multipliers": [[float(np.real(mu)), float(np.imag(mu))] for mu in orbit.multipliers],
+            "max_abs_multiplier": orbit.max_abs_multiplier, "stable": bool(orbit.stable),
+            **generic_quantities(orbit)}
+
+
+def orbit_to_dict(model, orbit: Orbit, all_orbits=False) -> dict:
+    """The JSON form of an orbit (climb fixed-point --json): with all_orbits, "all_orbits" holds
+    the full form of every orbit found (this one first), else "other_orbits" their summaries."""
+    extra = {"orbits_found": 1 + len(orbit.others)}
+    if all_orbits:
+        extra["all_orbits"] = [orbit_to_dict(model, o) for o in [orbit] + list(orbit.others)]
+    else:
+        extra["other_orbits"] = [orbit_summary(o) for o in orbit.others]
     return {
         "model": model.name, "period": orbit.period, "section": orbit.section,
         "state_names": orbit.state_names,
@@ -366,4 +429,5 @@ def orbit_to_dict(model, orbit: Orbit) -> dict:
         "params": {n: float(v) for n, v in zip(model.param_names, orbit.params)},
         "groups": {n: float(v) for n, v in zip(model.group_names, model.groups(orbit.params))},
         **({"accuracy": orbit.accuracy} if orbit.accuracy is not None else {}),
+        **generic_quantities(orbit), **extra,
     }
