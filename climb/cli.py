@@ -329,12 +329,13 @@ def cmd_fixed_point(args):
     try:
         # every reported orbit is verified by an independent error-controlled integration
         orbit = find_verified_fixed_point(m, section, p, period=period, guesses=_guesses(args), controls=controls,
-                                          strict_entry=not args.thesis_contact, rtol=args.rtol, atol=args.atol)
+                                          strict_entry=not args.thesis_contact, rtol=args.rtol, atol=args.atol,
+                                          search="all" if args.all else None, verify_others=args.all)
     except AccuracyError as exc:
         raise CliError(str(exc), code=exit_code_for(AccuracyError), payload={"error": str(exc)} if args.json else None) from None
     except NoOrbit as exc:
         raise CliError(str(exc), code=exit_code_for(NoOrbit), payload={"error": str(exc)} if args.json else None) from None
-    d = orbit_to_dict(m, orbit)
+    d = orbit_to_dict(m, orbit, all_orbits=args.all)
     if args.json:
         _emit_json(d)
         return
@@ -348,10 +349,19 @@ def cmd_fixed_point(args):
     if orbit.work:
         eff = "n/a" if orbit.efficiency is None else f"{orbit.efficiency:.4g}"
         print(f"  motor work {orbit.work:.5g} J per period, efficiency {eff}")
+    print(f"  per period: height change {d['height_change_per_period']:.5g} m; "
+          + ", ".join(f"{ph} {t:.4g} s" for ph, t in d["phase_durations"].items()))
     acc = orbit.accuracy
     print(f"  verified: an independent solve_ivp map agrees to {acc['map_difference']:.2g} "
           f"({acc['error_over_tolerance']:.2g} of atol + rtol|s|, rtol {acc['rtol']:g}, atol {acc['atol']:g}; "
           f"step refinement x{acc['step_refinement']})")
+    if acc.get("reference_note"):
+        print(f"  note: {acc['reference_note']}")
+    for k, o in enumerate(orbit.others if args.all else []):
+        print(f"  other orbit {k + 1}: " + ", ".join(f"{n}={v:.6g}" for n, v in zip(orbit.state_names, o.points[0]))
+              + f" ({'stable' if o.stable else 'unstable'}, max |multiplier| {o.max_abs_multiplier:.4f})")
+    if orbit.others and not args.all:
+        print(f"  {len(orbit.others)} other, less stable orbit(s) found in the search (--all lists them)")
 
 
 def cmd_simulate(args):
@@ -959,6 +969,7 @@ def build_parser():
                    help="relative tolerance the orbit is verified to (independent solve_ivp map; default 1e-8)")
     s.add_argument("--atol", type=_positive_float, default=1e-10,
                    help="absolute tolerance of the verification (default 1e-10)")
+    s.add_argument("--all", action="store_true", help="every distinct orbit found (from every guess), each verified")
     s.set_defaults(func=cmd_fixed_point)
 
     s = sub.add_parser("simulate", help="event-located hybrid simulation over N leaps")
