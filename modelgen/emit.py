@@ -27,7 +27,10 @@ _TEMPLATES = jinja2.Environment(loader=jinja2.FileSystemLoader(str(Path(__file__
 
 
 def _symbol_latex(name: str) -> str:
-    """theta_dot -> \\dot{\\theta}, zeta_dot_hat -> \\dot{\\hat{\\zeta}}, b1 -> b_{1}."""
+    """theta_dot -> \\dot{\\theta}, zeta_dot_hat -> \\dot{\\hat{\\zeta}}, b1 -> b_{1};
+    theta_dot__plus (an unknown of a run-time solve, modelgen.linsolve) -> \\dot{\\theta}^{+}."""
+    if "__" in name:
+        return _symbol_latex(name.split("__", 1)[0]) + "^{+}"
     deco = []
     parts = name.split("_")
     while len(parts) > 1 and parts[-1] in ("dot", "ddot", "hat"):

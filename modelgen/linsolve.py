@@ -19,8 +19,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-# operations (sympy.count_ops) the unsimplified solution may reach for a closed form: the
-# shipped models' impact needs 62 (DSAC), the stance-foot walker's 6423
+# operations (sympy.count_ops) the partial results of the elimination may reach for a closed
+# form: the DSAC's impact needs 62 (closed form), the rimless wheel's 1014 and the stance-foot
+# walker's 29466 (both solved at run time)
 CLOSED_FORM_BUDGET = 1000
 
 

@@ -50,6 +50,8 @@ def _functions_of_phase(desc, functions, phase):
     for g, gd in desc["guards"].items():
         if gd["phase"] == phase:
             out += [(f"guard_{g}", []), (f"guard_{g}_jac", [])]
+            if f"guard_{g}_enabled" in functions:
+                out.append((f"guard_{g}_enabled", []))
             if g in desc["resets"] and gd["next"] is not None:
                 target = desc["phases"][gd["next"]]["state"]
                 out.append((f"reset_{g}", [i for i, n in enumerate(target) if n in periodic]))

@@ -8,4 +8,4 @@ def test_only_climb_is_importable_outside_the_checkout(tmp_path):
     code = ("import importlib.util as u, climb.planner.sim.model as m, climb.modelgen.spec, climb.generated;"
             "print([u.find_spec(n) is None for n in ('planner', 'modelgen', 'generated')], len(m.available_models()))")
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, check=True).stdout
-    assert out.split() == ["[True,", "True,", "True]", "4"]
+    assert out.split() == ["[True,", "True,", "True]", "5"]

@@ -75,7 +75,7 @@ def _write(tmp_path, name, old, new):
 
 
 def test_committed_specs_load():
-    assert model_names() == ["dsac", "dtar", "parkourbot", "slip_hopper"]
+    assert model_names() == ["dsac", "dtar", "parkourbot", "rimless_wheel", "slip_hopper"]
     for name in model_names():
         s = load_spec(spec_path(name))
         assert s.name == name
