@@ -135,7 +135,10 @@ def _equations_md(spec, phases, resets, nd, nd_phases, defaults_groups):
             if c.kind == "pin":
                 cts.append({"name": c.name, "kind": c.kind, "A": _latex(c.A), "bias": _latex(c.bias)})
             else:
-                cts.append({"name": c.name, "kind": c.kind, "leg": _latex(c.leg_lambda)})
+                cts.append({"name": c.name, "kind": c.kind,
+                            # over the budget: -J^-T Q_leg is written as the solve it is at run time
+                            "leg": _latex(c.leg_lambda) if c.leg_system is None else
+                            f"\\left({_latex(c.leg_system.A)}\\right)^{{-1}} {_latex(c.leg_system.b)}"})
         emb = [(_latex(S(k)), _latex(v)) for k, v in spec.phases[name].embedding.items()]
         out.append({"name": name, "description": spec.phases[name].description, "state": ph.state, "M": M, "h": h,
                     "contacts": cts, "torque": [(k, _latex(v)) for k, v in ph.torque.items()],

@@ -63,7 +63,9 @@ class Builder:
             qdd = ca.solve(M, -h)
         for k in ph.contacts:
             if k.kind == "massless_leg":
-                lam[k.name] = cm(k.leg_lambda)
+                # a closed form, or J^T lambda = -Q_leg over the derivation's budget (modelgen.linsolve)
+                lam[k.name] = cm(k.leg_lambda) if k.leg_system is None else \
+                    ca.solve(cm(k.leg_system.A), cm(k.leg_system.b))
         # bind derived symbols so guards and torques can use them
         for i, q in enumerate(ph.qdd):
             conv.env[q] = qdd[i]
@@ -156,6 +158,8 @@ class Builder:
         for cc in ndp.contacts:
             if cc[0] == "leg":
                 lam.append(conv.matrix(cc[1]))
+            elif cc[0] == "leg_system":
+                lam.append(ca.solve(conv.matrix(cc[1]), conv.matrix(cc[2])))
         parts = [xh[n:2 * n], qdd]
         if ph.anchors:
             parts.append(ca.SX(len(ph.anchors), 1))

@@ -35,9 +35,11 @@ class LinearSystem:
     cost: int | None = None        # operations when the measure stopped (over the budget)
 
 
-def elimination_cost(A, b, budget=CLOSED_FORM_BUDGET):
+def elimination_cost(A, b, budget=None):
     """Operations of the unsimplified solution of A x = b by Gaussian elimination, or None as
-    soon as a partial result exceeds `budget` (or no structurally non-zero pivot is left)."""
+    soon as a partial result exceeds `budget` (default CLOSED_FORM_BUDGET; or no structurally
+    non-zero pivot is left)."""
+    budget = CLOSED_FORM_BUDGET if budget is None else budget
     n = A.rows
     rows = [[A[i, j] for j in range(n)] + [b[i, k] for k in range(b.cols)] for i in range(n)]
     width = n + b.cols
@@ -72,7 +74,7 @@ def elimination_cost(A, b, budget=CLOSED_FORM_BUDGET):
     return over([v for r in x for v in r])
 
 
-def closed_form_affordable(A, b, budget=CLOSED_FORM_BUDGET) -> bool:
+def closed_form_affordable(A, b, budget=None) -> bool:
     return elimination_cost(A, b, budget) is not None
 
 

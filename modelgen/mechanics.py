@@ -45,6 +45,7 @@ class ContactModel:
     A_presc: sp.Matrix | None = None   # d point / d prescribed   (2 x k)
     bias: sp.Matrix | None = None      # contact acceleration not due to qdd ("Adot qdot")
     leg_lambda: sp.Matrix | None = None  # massless leg: lambda = -(force of the leg on the body)
+    leg_system: LinearSystem | None = None  # ... or J^T lambda = -Q_leg, solved at run time (over the budget)
 
 
 @dataclass
@@ -209,7 +210,11 @@ def derive_phase(spec: Spec, phname: str) -> PhaseModel:
         else:  # massless leg: the wall force equals the force the leg puts on the body
             J = sp.Matrix([base[k.name] for k in spec.coordinates]).jacobian(q)
             Q_leg = sp.Matrix([-sp.diff(V_springs, a) for a in q]) + Qa[:n, :]
-            cm.leg_lambda = (-(J.T.inv() * Q_leg)).applyfunc(trig_simplify)
+            if closed_form_affordable(J.T, -Q_leg):
+                cm.leg_lambda = (-(J.T.inv() * Q_leg)).applyfunc(trig_simplify)
+            else:
+                cm.leg_system = LinearSystem(placeholders([f"lambda_{cname}_x", f"lambda_{cname}_y"], "__leg"),
+                                             J.T, -Q_leg, f"multipliers of contact {cname}")
         contacts.append(cm)
 
     # motor torque: prescribed rows of the full equations, with the accelerations of the phase

@@ -79,7 +79,7 @@ def to_groups(expr, nd: Nondim, spec: Spec, what: str):
 class NondimPhase:
     M: sp.Matrix
     h: sp.Matrix
-    contacts: list               # (A_hat, bias_hat) or ('leg', lambda_hat)
+    contacts: list               # ('pin', A_hat, bias_hat), ('leg', lambda_hat, None) or ('leg_system', A_hat, b_hat)
     clock_rate: sp.Expr | None
     state_scale: list            # x = scale * x_hat
     subs: dict                   # dimensional state symbol -> scale * hat symbol
@@ -131,10 +131,19 @@ def phase_equations(spec: Spec, ph: PhaseModel, nd: Nondim) -> NondimPhase:
             b_hat = (cm.bias.xreplace(presc) * sc["time"] ** 2 / sc["length"]).applyfunc(
                 lambda e: to_groups(dimless(e), nd, spec, f"contact bias {cm.name}"))
             contacts.append(("pin", A_hat, b_hat))
-        else:
+        elif cm.leg_system is None:
             lam = (cm.leg_lambda.xreplace(presc) / force_scale).applyfunc(
                 lambda e: to_groups(dimless(e), nd, spec, f"leg force {cm.name}"))
             contacts.append(("leg", lam, None))
+        else:
+            # J^T lambda = -Q with lambda = force_scale lambda_hat: row i (coordinate q_i) divided
+            # by the generalized-force scale of q_i, energy_scale / q_scale_i
+            ls = cm.leg_system
+            rows_A = sp.Matrix(ls.A.rows, ls.A.cols, lambda i, j: ls.A[i, j] * qs[i] * force_scale / energy_scale)
+            rows_b = sp.Matrix(ls.b.rows, 1, lambda i, _j: ls.b[i] * qs[i] / energy_scale)
+            A_hat = rows_A.xreplace(presc).applyfunc(lambda e: to_groups(dimless(e), nd, spec, f"leg Jacobian {cm.name}"))
+            b_hat = rows_b.xreplace(presc).applyfunc(lambda e: to_groups(dimless(e), nd, spec, f"leg force {cm.name}"))
+            contacts.append(("leg_system", A_hat, b_hat))
     rate = None
     if ph.clock is not None:
         rate = to_groups(ph.clock_rate * sc["time"], nd, spec, "clock rate")

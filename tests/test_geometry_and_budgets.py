@@ -157,3 +157,47 @@ def test_fixed_point_all_lists_every_orbit_verified_most_stable_first():
     assert d2["points"] == d["points"] and d2["orbits_found"] == d["orbits_found"]
     assert [o["max_abs_multiplier"] for o in d2["other_orbits"]] == pytest.approx(mus[1:], rel=1e-9)
     assert "all_orbits" not in d2 and "climb_per_leap" in d2 and math.isfinite(d2["height_change_per_period"])
+
+
+@pytest.mark.parametrize("name", ["dsac", "slip_hopper", "parkourbot"])
+def test_run_time_solves_give_the_numbers_of_the_closed_forms(tmp_path, monkeypatch, name):
+    """With no budget at all every impact, coordinate change and massless-leg force of the
+    shipped models is emitted as a run-time solve: each function gives the committed closed
+    forms' numbers (the two derivations share nothing past the linear systems)."""
+    from climb.modelgen import linsolve
+    from climb.modelgen.emit import write_spec
+    from climb.planner.sim.model import load_model
+    monkeypatch.setattr(linsolve, "CLOSED_FORM_BUDGET", 0)
+    write_spec(spec_path(name), tmp_path)
+    run_time, closed = load_model(name, root=tmp_path), load_model(name)
+    eq = (tmp_path / name / "equations.md").read_text()
+    assert "solve $A x = b$ at run time" in eq                               # impacts, coordinate changes
+    assert (r"\right)^{-1}" in eq) == (name != "dsac")                       # the massless legs
+    rng = np.random.default_rng(11)
+    p = closed.params
+    compared = 0
+    groups = np.array(closed.f("params_to_groups")(p)).ravel()
+    for fname, f in sorted(closed.functions.items()):
+        if fname.endswith("_rhs_nd"):          # the nondimensional equations (lambda_hat of the legs)
+            for _ in range(4):
+                xh = rng.uniform(-1, 1, f.size1_in(0))
+                for a, b in zip(f.call([xh, groups]), run_time.f(fname).call([xh, groups])):
+                    assert np.array(b).ravel() == pytest.approx(np.array(a).ravel(), rel=1e-9, abs=1e-12), fname
+            continue
+        if f.n_in() != 2 or f.name_in(0) != "x":
+            continue
+        g = run_time.f(fname)
+        phase = next((ph for ph in closed.desc["phases"] if fname.startswith(ph + "_")), None)
+        if phase is None:
+            gd = closed.desc["guards"].get(fname.split("_", 1)[1].rsplit("_jac", 1)[0])
+            phase = gd["phase"] if gd else None
+        scale = np.abs(np.array(closed.f(f"{phase}_state_scale")(p)).ravel()) if phase else np.ones(f.size1_in(0))
+        for _ in range(4):
+            x = rng.uniform(-1, 1, f.size1_in(0)) * scale[:f.size1_in(0)]
+            for a, b in zip(f.call([x, p]), g.call([x, p])):
+                a, b = np.array(a).ravel(), np.array(b).ravel()
+                ok = np.isfinite(a)
+                assert np.array_equal(ok, np.isfinite(b)), fname
+                assert b[ok] == pytest.approx(a[ok], rel=1e-9, abs=1e-9 * (1 + np.max(np.abs(a[ok]), initial=0))), fname
+                compared += int(ok.sum())
+    assert compared > 100
