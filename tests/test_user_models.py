@@ -272,3 +272,23 @@ def test_continue_in_the_slope_on_a_user_model(walker_root):
         s = np.array(q["section_point"])
         assert np.max(np.abs(cg.step(s)[0] - s)) < 1e-8
         assert q["height_change_per_period"] < 0 and set(q["phase_durations"]) == {"stance"}
+
+
+def test_graph_of_a_user_model_reloads_it_from_its_folder(tmp_path):
+    """Basins and the transition graph of a user's copy of the rimless wheel (a model outside
+    generated/): the tasks name its folder, and each node's gait is the closed form's."""
+    from climb.modelgen.spec import spec_path
+    from climb.planner.planning.graph import build_graph
+    from climb.planner.sim.model import model_reference
+    text = spec_path("rimless_wheel").read_text().replace('name = "rimless_wheel"', 'name = "my_wheel"')
+    (tmp_path / "my_wheel.toml").write_text(text)
+    write_spec(tmp_path / "my_wheel.toml", tmp_path / "models")
+    m = load_model(str(tmp_path / "models" / "my_wheel"))
+    assert model_reference(m) == ("my_wheel", str((tmp_path / "models").resolve()))
+    assert model_reference(load_model("dsac")) == ("dsac", None)
+    tg = build_graph(m, "step", ("r_gyr", [0.2]), ("slope", [0.08, 0.12]), grid_shape=(40,), maps=5, progress=False)
+    for n in tg.nodes:
+        l, r, a, s = 1.0, 0.2, math.pi / 8, n.terrain
+        eta = 1 - l * l / (l * l + r * r) * (1 - math.cos(2 * a))
+        K = 4 * 9.81 * l * math.sin(a) * math.sin(s) / (l * l + r * r)
+        assert n.attractor["points"][0][0] == pytest.approx(math.sqrt(eta ** 2 * K / (1 - eta ** 2)), rel=1e-6)
