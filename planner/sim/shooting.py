@@ -86,6 +86,11 @@ class Shooting:
             xa = np.r_[x, 0.0] if flow.has_work else x
             if T[j] < 0:
                 T[j] = 0.0
+            if T[j] > flow.max_duration(p):
+                # an iterate past the phase's timeout is no orbit, and its flow would take (and the
+                # flow builds one accumulated function per number of steps) without bound
+                self.nonfinite += 1
+                return np.full(len(z), np.nan), np.full((len(z), len(z)), np.nan)
             xe, Phi, fe = flow.flow_jac(xa, p, T[j])
             xm, Phi, fe = xe[:nx], Phi[:nx, :nx], fe[:nx]
             Dm = Phi @ D
