@@ -1,5 +1,5 @@
-"""Model spec files: the Spec data model (parameters, coordinates, bodies, contacts, phases,
-guards, resets, flips, sections, groups), parameter ranges, and where the shipped specs are.
+"""Model spec files: the Spec data model (parameters, coordinates, bodies, surfaces, contacts,
+phases, guards, resets, flips, sections, groups), parameter ranges, and where the shipped specs are.
 
 A spec is a TOML file (docs/spec-format.md), read by modelgen.spec_reader. Every problem is
 reported as one SpecError line naming the file, the key and what is wrong.

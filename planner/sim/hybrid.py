@@ -4,7 +4,9 @@ The hybrid structure (phases, guards with crossing direction, resets, outcomes)
 comes from model.json; nothing here is specific to one robot. Guards are
 bracketed on the Runge-Kutta step grid and the crossing time is refined by a
 safeguarded Newton iteration on the phase duration, g(x(T)) = 0, with
-dg/dT = grad g . f from the emitted guard Jacobians.
+dg/dT = grad g . f from the emitted guard Jacobians. A guard with enabling conditions
+(model.json enabled_when, guard_<g>_enabled) fires only at a crossing where they all hold; a
+crossing where one fails is passed, and the guard must come back to zero to fire.
 """
 from __future__ import annotations
 
