@@ -63,12 +63,15 @@ class Builder:
             qdd = ca.solve(M, -h)
         for k in ph.contacts:
             if k.kind == "massless_leg":
-                lam[k.name] = cm(k.leg_lambda)
+                # a closed form, or J^T lambda = -Q_leg over the derivation's budget (modelgen.linsolve)
+                lam[k.name] = cm(k.leg_lambda) if k.leg_system is None else \
+                    ca.solve(cm(k.leg_system.A), cm(k.leg_system.b))
         # bind derived symbols so guards and torques can use them
         for i, q in enumerate(ph.qdd):
             conv.env[q] = qdd[i]
         for k in ph.contacts:
-            nx, ny = k.normal
+            # a constant normal stays a float (as the shipped models emit it); one of parameters is converted
+            nx, ny = (v if isinstance(v, float) else c(v) for v in k.normal)
             lx, ly = lam[k.name][0], lam[k.name][1]
             conv.env[S(f"lambda_{k.name}_x")] = lx
             conv.env[S(f"lambda_{k.name}_y")] = ly
@@ -155,6 +158,8 @@ class Builder:
         for cc in ndp.contacts:
             if cc[0] == "leg":
                 lam.append(conv.matrix(cc[1]))
+            elif cc[0] == "leg_system":
+                lam.append(ca.solve(conv.matrix(cc[1]), conv.matrix(cc[2])))
         parts = [xh[n:2 * n], qdd]
         if ph.anchors:
             parts.append(ca.SX(len(ph.anchors), 1))
@@ -177,6 +182,9 @@ class Builder:
             x, c = converters[gd.phase]
             expr = gd.expr
             gval = c(expr)
+            if gd.enabled:
+                self.add(f"guard_{gname}_enabled", [x, self.p], ["x", "p"], [ca.vertcat(*[c(e) for e in gd.enabled])],
+                         ["conditions"], f"enabling conditions of guard {gname}: it fires only where all are > 0")
             self.add(f"guard_{gname}", [x, self.p], ["x", "p"], [gval], ["g"],
                      f"guard {gname} in phase {gd.phase}: event when g crosses 0 "
                      f"({'rising' if gd.direction > 0 else 'falling' if gd.direction < 0 else 'either way'})")
@@ -188,6 +196,12 @@ class Builder:
             src = self.phases[rm.source]
             x, env = self.phase_env(src)
             conv = SympyToCasadi(env)
+            for ls in rm.solves:
+                # a closed form over the derivation's budget (modelgen.linsolve): solved here, in the graph
+                sol = ca.solve(conv.matrix(ls.A.xreplace(src.prescribed_subs)),
+                               conv.matrix(ls.b.xreplace(src.prescribed_subs)))
+                for i, u in enumerate(ls.unknowns):
+                    conv.env[u] = sol[i]
             xp = conv.matrix(rm.state_map.xreplace(src.prescribed_subs))
             self.add(f"reset_{gname}", [x, self.p], ["x", "p"], [xp], ["x_plus"],
                      f"reset at guard {gname}: {rm.kind} from {rm.source} to {rm.target}")

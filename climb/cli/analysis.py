@@ -15,7 +15,7 @@ def cmd_continue(args):
         raise CliError("--param2 needs --range2 C:D")
     if args.range2 and not args.param2:
         raise CliError("--range2 needs --param2 NAME")
-    m, p, controls = model_with_settings(args.model, parse_settings(args.set))
+    m, p, controls = model_with_settings(args.model, parse_settings(args.set), models=args.models)
     if controls and args.period % 2:
         raise CliError("alternating _L/_R controls need an even --period")
     section = section_name(m, args.section)
@@ -59,7 +59,7 @@ def cmd_sweep(args):
     from climb.planner.analysis.sweep import sweep_diagram
     from climb.planner.sim.model import (model_with_settings, parse_guesses, parse_interval, parse_settings,
                                          section_name)
-    m, p, controls = model_with_settings(args.model, parse_settings(args.set))
+    m, p, controls = model_with_settings(args.model, parse_settings(args.set), models=args.models)
     if controls:
         raise CliError("sweep does not take per-leg _L/_R controls yet")
     section = section_name(m, args.section)

@@ -9,7 +9,7 @@ from .output import emit_json, log
 def cmd_export_c(args):
     from climb.planner.export.c_package import export_c
     from climb.planner.sim.model import load_model, parse_settings
-    m = load_model(args.model)
+    m = load_model(args.model, models=args.models)
     if m.desc.get("phases") is None:
         raise CliError(f"model {m.name} has no phases")
     summary = export_c(m, args.out, parse_settings(args.set))

@@ -2,6 +2,7 @@
 (climb.modelgen) and a model's parameters and groups (planner.sim.model)."""
 from __future__ import annotations
 
+import sys
 import time
 
 from .errors import EXIT_STALE, CliError
@@ -40,7 +41,7 @@ def cmd_derive(args):
     t0 = time.perf_counter()
     for name in names:
         t = time.perf_counter()
-        stale_all[name] = write_model(name, out_root, check=args.check)
+        stale_all[name] = write_model(name, out_root, check=args.check, log=sys.stderr)
         log(f"{name}: {len(stale_all[name])} file(s) {verb}{where} ({time.perf_counter() - t:.1f} s)")
     if args.json:
         emit_json({"check": args.check, "stale": stale_all, "seconds": round(time.perf_counter() - t0, 2)})
@@ -57,7 +58,7 @@ def _derive_spec_file(args):
     t = time.perf_counter()
     spec_file = Path(args.model)
     out_root = Path(args.out) if args.out else GENERATED
-    stale = write_spec(spec_file, out_root, check=args.check)
+    stale = write_spec(spec_file, out_root, check=args.check, log=sys.stderr)
     log(f"{spec_file}: {len(stale)} file(s) {'stale' if args.check else 'written'} under {out_root} "
         f"({time.perf_counter() - t:.1f} s)")
     if args.json:
@@ -68,7 +69,7 @@ def _derive_spec_file(args):
 
 def cmd_params(args):
     from climb.planner.sim.model import load_model, parse_settings
-    m = load_model(args.model)
+    m = load_model(args.model, models=args.models)
     p = m.with_params(parse_settings(args.set))
     g = m.groups(p)
     if args.json:

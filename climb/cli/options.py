@@ -121,3 +121,8 @@ def add_graph_options(p, required):
     p.add_argument("--cache", metavar="DIR", help="keep finished basins here; a rerun resumes")
     add_thesis_contact(p, help="a stance may begin with the normal force pulling (the thesis's reading)")
     add_json(p)
+
+
+def add_models(p):
+    p.add_argument("--models", action="append", metavar="DIR",
+                   help="a folder of derived models (climb derive SPEC --out DIR; repeatable; also $CLIMB_MODELS)")

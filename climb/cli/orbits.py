@@ -10,16 +10,18 @@ def cmd_fixed_point(args):
     from climb.planner.sim.accuracy import find_verified_fixed_point
     from climb.planner.sim.model import model_with_settings, parse_guesses, parse_settings, section_name
     from climb.planner.sim.shooting import orbit_to_dict
-    m, p, controls = model_with_settings(args.model, parse_settings(args.set))
+    m, p, controls = model_with_settings(args.model, parse_settings(args.set), models=args.models)
     section = section_name(m, args.section)
     if controls and args.period % 2:
         raise CliError("alternating _L/_R controls need an even --period")
     # every reported orbit is verified by an independent error-controlled integration
     orbit = find_verified_fixed_point(m, section, p, period=args.period, guesses=parse_guesses(args.guess),
                                       controls=controls, strict_entry=not args.thesis_contact,
-                                      rtol=args.rtol, atol=args.atol)
+                                      rtol=args.rtol, atol=args.atol,
+                                      search="all" if args.all else None, verify_others=args.all)
+    d = orbit_to_dict(m, orbit, all_orbits=args.all)
     if args.json:
-        emit_json(orbit_to_dict(m, orbit))
+        emit_json(d)
         return
     print(f"{m.desc['title']}: period-{args.period} orbit on section {section} "
           f"({'stable' if orbit.stable else 'unstable'}, max |multiplier| {orbit.max_abs_multiplier:.4f})")
@@ -35,6 +37,15 @@ def cmd_fixed_point(args):
     print(f"  verified: an independent solve_ivp map agrees to {acc['map_difference']:.2g} "
           f"({acc['error_over_tolerance']:.2g} of atol + rtol|s|, rtol {acc['rtol']:g}, atol {acc['atol']:g}; "
           f"step refinement x{acc['step_refinement']})")
+    print(f"  per period: height change {d['height_change_per_period']:.5g} m; "
+          + ", ".join(f"{ph} {t:.4g} s" for ph, t in d["phase_durations"].items()))
+    if acc.get("reference_note"):
+        print(f"  note: {acc['reference_note']}")
+    for k, o in enumerate(orbit.others if args.all else []):
+        print(f"  other orbit {k + 1}: " + ", ".join(f"{n}={v:.6g}" for n, v in zip(orbit.state_names, o.points[0]))
+              + f" ({'stable' if o.stable else 'unstable'}, max |multiplier| {o.max_abs_multiplier:.4f})")
+    if orbit.others and not args.all:
+        print(f"  {len(orbit.others)} other, less stable orbit(s) found in the search (--all lists them)")
 
 
 def cmd_simulate(args):
@@ -44,7 +55,7 @@ def cmd_simulate(args):
     from climb.planner.figures.trajectory import plot_trajectory
     from climb.planner.sim.model import model_with_settings, parse_guesses, parse_settings, section_name
     from climb.planner.sim.simulate import simulate_leaps
-    m, p, controls = model_with_settings(args.model, parse_settings(args.set))
+    m, p, controls = model_with_settings(args.model, parse_settings(args.set), models=args.models)
     guesses = parse_guesses(args.guess)
     out, tr, section = simulate_leaps(m, section_name(m, args.section), p, args.leaps,
                                       start=guesses[0] if guesses else None, controls=controls,

@@ -8,7 +8,7 @@ import sys
 from . import analysis, animate, audit, dtar, export, models, orbits, planning, run
 from .errors import EXIT_BAD_INPUT, one_line
 from .options import (add_graph_options, add_json, add_leaps, add_orbit_options, add_param, add_period, add_plot,
-                      add_range, add_set, add_thesis_contact, add_tolerances, nonnegative_float, positive_float,
+                      add_models, add_range, add_set, add_thesis_contact, add_tolerances, nonnegative_float, positive_float,
                       positive_int)
 
 
@@ -70,6 +70,7 @@ def build_parser():
     # trust (issue 11): accuracy of the reported orbit
     add_tolerances(s, "relative tolerance the orbit is verified to (independent solve_ivp map; default 1e-8)",
                    "absolute tolerance of the verification (default 1e-10)")
+    s.add_argument("--all", action="store_true", help="every distinct orbit found (from every guess), each verified")
     s.set_defaults(func=orbits.cmd_fixed_point)
 
     s = sub.add_parser("simulate", help="event-located hybrid simulation over N leaps")
@@ -188,4 +189,6 @@ def build_parser():
     s.add_argument("--generated", metavar="DIR", help="where climb derive SPEC --out DIR wrote the model")
     add_json(s)
     s.set_defaults(func=animate.cmd_animate)
+    for name in ("params", "fixed-point", "simulate", "export-c", "continue", "sweep", "graph", "plan"):
+        add_models(sub.choices[name])
     return ap

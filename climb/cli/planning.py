@@ -22,7 +22,7 @@ def _graph_options(args):
 def cmd_graph(args):
     from climb.planner.figures.planning import plot_graph_figures
     from climb.planner.planning.plan import graph_from_options
-    tg = graph_from_options(args.model, **_graph_options(args))
+    tg = graph_from_options(args.model, models=args.models, **_graph_options(args))
     d = tg.to_dict()
     if args.out:
         tg.write(args.out)
@@ -67,7 +67,8 @@ def cmd_plan(args):
         raise CliError("--to is needed without --terrain-sequence")
     tg, pl, seq = plan_from_options(args.model, getattr(args, "from"), args.to, args.via, graph_file=args.graph,
                                     graph_options=None if args.graph else _graph_options(args),
-                                    terrain_sequence=args.terrain_sequence, cost=args.cost, search=args.search)
+                                    terrain_sequence=args.terrain_sequence, cost=args.cost, search=args.search,
+                                    models=args.models)
     d = pl.to_dict(tg.model.name)
     if args.plot and pl.found:
         from climb.planner.figures.planning import plot_graph_figures, plot_run

@@ -480,10 +480,11 @@ def parse_region(text, ndim: int):
 
 def graph_from_options(model: str, controller: str, terrain: str, settings=None, section=None, chart=None,
                        chart_ref=None, grid=None, region=None, maps=10, erosion=1, check="cells", scheduler=None,
-                       workers=None, cache=None, strict_entry=True, passive="mapped") -> TransitionGraph:
+                       workers=None, cache=None, strict_entry=True, passive="mapped", models=None) -> TransitionGraph:
     """build_graph from the options of `climb graph` as text: controller and terrain 'NAME=V1,V2,...',
-    chart 'C1,C2' (the coordinates kept), grid 'NxM' (default 30 cells each), region 'LO:HI,...'."""
-    m = load_model(model)
+    chart 'C1,C2' (the coordinates kept), grid 'NxM' (default 30 cells each), region 'LO:HI,...';
+    models: further folders of derived models (planner.sim.model.resolve_model)."""
+    m = load_model(model, models=models)
     section = section_name(m, section)
     keep = [k.strip() for k in chart.split(",")] if chart else None
     ch = Chart(m, section, keep=keep, ref=chart_ref)
@@ -500,18 +501,16 @@ def graph_from_options(model: str, controller: str, terrain: str, settings=None,
 
 
 def plan_from_options(model: str, start: str, goal=None, via=(), graph_file=None, graph_options=None,
-                      terrain_sequence=None, cost="switches", search="dijkstra"):
+                      terrain_sequence=None, cost="switches", search="dijkstra", models=None):
     """(graph, Plan, terrain sequence or None) of `climb plan`: the graph read from graph_file or
     built by graph_from_options(model, **graph_options); nodes as text 'NAME=V,NAME=V'; with a
     terrain-sequence file the height-aware plan_sequence, else plan (goal needed)."""
     if graph_file:
-        tg = load_graph(graph_file)
-        if tg.model.name != model:
-            raise ModelError(f"graph file {graph_file} is a graph of {tg.model.name}, not {model}")
+        tg = load_graph(graph_file, model=load_model(model, models=models))
     else:
         if terrain_sequence:
             load_terrain(terrain_sequence)     # a bad file fails before any basin is computed
-        tg = graph_from_options(model, **(graph_options or {}))
+        tg = graph_from_options(model, models=models, **(graph_options or {}))
     start = parse_node(tg, start)
     via = [parse_node(tg, v) for v in via or ()]
     goal = parse_node(tg, goal) if goal else None

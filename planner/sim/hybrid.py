@@ -4,7 +4,9 @@ The hybrid structure (phases, guards with crossing direction, resets, outcomes)
 comes from model.json; nothing here is specific to one robot. Guards are
 bracketed on the Runge-Kutta step grid and the crossing time is refined by a
 safeguarded Newton iteration on the phase duration, g(x(T)) = 0, with
-dg/dT = grad g . f from the emitted guard Jacobians.
+dg/dT = grad g . f from the emitted guard Jacobians. A guard with enabling conditions
+(model.json enabled_when, guard_<g>_enabled) fires only at a crossing where they all hold; a
+crossing where one fails is passed, and the guard must come back to zero to fire.
 
 No crossing is missed inside a step: a guard whose values at both ends of a step lie on the
 side before its crossing but whose rates say it turned towards zero and back inside the step
@@ -211,21 +213,21 @@ class Simulator:
             R = np.array(flow.guard_rate_map(X[:nx, :], p)) if idx else None
             if idx and rates is None:
                 rates = np.array(flow.guard_rates(x[:nx], p)).ravel()
-            hit = None
+            best = None
             gprev, rprev = gvals, rates
             h = Dc / STEPS_PER_CHUNK
             for k in range(STEPS_PER_CHUNK):
                 gk = G[:, k]
                 rk = R[:, k] if R is not None else None
                 cands = [i for i in idx if _crossed(gprev[i], gk[i], dirs[i])]
+                a, b = k * h, (k + 1) * h
                 grazes = {}
                 for i in idx:
                     if i in cands:
                         continue
                     s = graze_suspect(dirs[i], h, gprev[i], gk[i], rprev[i], rk[i])
                     if s is not None:
-                        found = self._graze_crossing(flow, i, x, p, k * h, (k + 1) * h, k * h + s, gprev[i],
-                                                     rprev[i], dirs[i])
+                        found = self._graze_crossing(flow, i, x, p, a, b, a + s, gprev[i], rprev[i], dirs[i])
                         if found is not None:
                             grazes[i] = found
                             cands.append(i)
@@ -233,13 +235,26 @@ class Simulator:
                     fr = self._friction_violation(phase, X[:nx, k], p, friction)
                     if fr is not None and fr > 0:
                         cands.append(-1)
-                if cands:
-                    hit = (k, cands, gprev.copy(), gk.copy(), grazes)
+                for i in cands:
+                    if i == -1:
+                        d, xe = self._refine_friction(flow, x, p, a, b, friction)
+                        name = "left_friction_cone"
+                    else:
+                        if i in grazes:      # crossed before the extremum inside the step
+                            s_ext, g_ext = grazes[i]
+                            d, xe = self._refine(flow, i, x, p, a, s_ext, gprev[i], g_ext)
+                        else:
+                            d, xe = self._refine(flow, i, x, p, a, b, gprev[i], gk[i])
+                        name = flow.guards[i]
+                        if not flow.enabled_at(i, xe[:nx], p):
+                            continue      # a crossing where the guard's enabling condition fails
+                    if best is None or d < best[0]:
+                        best = (d, xe, name)
+                if best is not None:
                     break
                 gprev, rprev = gk, rk
-            if hit is None:
+            if best is None:
                 if record:
-                    h = Dc / STEPS_PER_CHUNK
                     samples_t += [t0 + t + h * (k + 1) for k in range(STEPS_PER_CHUNK)]
                     samples_x += [X[:nx, k].copy() for k in range(STEPS_PER_CHUNK)]
                 x = X[:, -1].copy()
@@ -247,22 +262,6 @@ class Simulator:
                 rates = R[:, -1].copy() if R is not None else None
                 t += Dc
                 continue
-            k, cands, gp, gk, grazes = hit
-            a, b = k * h, (k + 1) * h
-            best = None
-            for i in cands:
-                if i == -1:
-                    d, xe = self._refine_friction(flow, x, p, a, b, friction)
-                    name = "left_friction_cone"
-                elif i in grazes:
-                    s_ext, g_ext = grazes[i]
-                    d, xe = self._refine(flow, i, x, p, a, s_ext, gp[i], g_ext)
-                    name = flow.guards[i]
-                else:
-                    d, xe = self._refine(flow, i, x, p, a, b, gp[i], gk[i])
-                    name = flow.guards[i]
-                if best is None or d < best[0]:
-                    best = (d, xe, name)
             d, xe, name = best
             if record:
                 for j in range(k):
