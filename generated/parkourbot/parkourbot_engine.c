@@ -251,7 +251,8 @@ const char* const parkourbot_param_names[PARKOURBOT_NP] = {
     "c_psi",
     "psi0",
     "zeta0_hat",
-    "c_t"
+    "c_t",
+    "sweep"
 };
 const casadi_real parkourbot_param_defaults[PARKOURBOT_NP] = {
     1.54,
@@ -263,7 +264,8 @@ const casadi_real parkourbot_param_defaults[PARKOURBOT_NP] = {
     0.0,
     0.5235987755982988,
     0.93,
-    1.54
+    1.54,
+    0.0
 };
 const char* const parkourbot_phase_names[PARKOURBOT_N_PHASES] = {
     "flight",

@@ -22,9 +22,9 @@ extern "C" {
 #endif
 
 #define PARKOURBOT_ENGINE_VERSION 2
-#define PARKOURBOT_NP 10
+#define PARKOURBOT_NP 11
 /* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
-#define PARKOURBOT_NPC_MAX 14
+#define PARKOURBOT_NPC_MAX 15
 #define PARKOURBOT_NX_MAX 6
 #define PARKOURBOT_NXA_MAX 6
 #define PARKOURBOT_NG_MAX 2
@@ -53,6 +53,7 @@ extern "C" {
 #define PARKOURBOT_P_psi0 7
 #define PARKOURBOT_P_zeta0_hat 8
 #define PARKOURBOT_P_c_t 9
+#define PARKOURBOT_P_sweep 10
 
 enum parkourbot_phase {
     PARKOURBOT_PHASE_FLIGHT = 0,  /* state: x, y, x_dot, y_dot */

@@ -60,8 +60,6 @@ extern "C" {
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
-#define casadi_s14 CASADI_PREFIX(s14)
-#define casadi_s15 CASADI_PREFIX(s15)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -89,24 +87,22 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {10, 1, 1};
-static const casadi_int casadi_s1[3] = {3, 1, 1};
-static const casadi_int casadi_s2[3] = {4, 1, 1};
-static const casadi_int casadi_s3[3] = {13, 1, 1};
-static const casadi_int casadi_s4[3] = {4, 4, 1};
-static const casadi_int casadi_s5[3] = {2, 2, 1};
-static const casadi_int casadi_s6[3] = {2, 1, 1};
-static const casadi_int casadi_s7[3] = {6, 1, 1};
-static const casadi_int casadi_s8[3] = {14, 1, 1};
-static const casadi_int casadi_s9[3] = {6, 6, 1};
-static const casadi_int casadi_s10[3] = {1, 6, 1};
-static const casadi_int casadi_s11[3] = {1, 4, 1};
-static const casadi_int casadi_s12[3] = {4, 6, 1};
-static const casadi_int casadi_s13[3] = {6, 4, 1};
-static const casadi_int casadi_s14[3] = {6, 2, 1};
-static const casadi_int casadi_s15[3] = {2, 6, 1};
+static const casadi_int casadi_s0[3] = {11, 1, 1};
+static const casadi_int casadi_s1[3] = {4, 1, 1};
+static const casadi_int casadi_s2[3] = {15, 1, 1};
+static const casadi_int casadi_s3[3] = {4, 4, 1};
+static const casadi_int casadi_s4[3] = {2, 2, 1};
+static const casadi_int casadi_s5[3] = {2, 1, 1};
+static const casadi_int casadi_s6[3] = {6, 1, 1};
+static const casadi_int casadi_s7[3] = {6, 6, 1};
+static const casadi_int casadi_s8[3] = {1, 6, 1};
+static const casadi_int casadi_s9[3] = {1, 4, 1};
+static const casadi_int casadi_s10[3] = {4, 6, 1};
+static const casadi_int casadi_s11[3] = {6, 4, 1};
+static const casadi_int casadi_s12[3] = {6, 2, 1};
+static const casadi_int casadi_s13[3] = {2, 6, 1};
 
-/* parkourbot_e_flight_pre:(p[10])->(c[3]) */
+/* parkourbot_e_flight_pre:(p[11])->(c[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -122,10 +118,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=arg[0][1];
   a1=arg[0][8];
   a0=(a0*a1);
+  if (res[0]!=0) res[0][2]=a0;
   a1=arg[0][7];
   a1=cos(a1);
   a0=(a0*a1);
-  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
 
@@ -214,7 +211,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_pre_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_flight_f:(x[4],pc[13])->(xdot[4]) */
+/* parkourbot_e_flight_f:(x[4],pc[15])->(xdot[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -226,7 +223,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a0;
   a0=0.;
   if (res[0]!=0) res[0][2]=a0;
-  a0=arg[1][10];
+  a0=arg[1][11];
   if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
@@ -289,15 +286,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s3;
+    case 0: return casadi_s1;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -318,7 +315,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_f_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_e_flight_jac:(x[4],p[10])->(df_dx[4x4]) */
+/* parkourbot_e_flight_jac:(x[4],p[11])->(df_dx[4x4]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -404,7 +401,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_jac_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -412,7 +409,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_jac_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -433,7 +430,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_flight_mass:(x[4],p[10])->(M[2x2]) */
+/* parkourbot_e_flight_mass:(x[4],p[11])->(M[2x2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -506,7 +503,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_mass_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_mass_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -514,7 +511,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_mass_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_mass_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -535,12 +532,12 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_e_flight_guards:(x[4],p[10])->(g[2]) */
+/* parkourbot_e_flight_guards:(x[4],p[11])->(g[2]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4;
+  casadi_real a0, a1, a2, a3, a4, a5;
   a0=-5.0000000000000000e-01;
   a1=arg[1][2];
   a0=(a0*a1);
@@ -550,11 +547,17 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a4=arg[1][8];
   a3=(a3*a4);
   a4=arg[1][7];
-  a4=cos(a4);
-  a3=(a3*a4);
-  a2=(a2+a3);
+  a5=cos(a4);
+  a5=(a3*a5);
+  a2=(a2+a5);
   if (res[0]!=0) res[0][0]=a2;
   a0=(a0+a1);
+  a1=arg[1][10];
+  a2=arg[0][3];
+  a1=(a1*a2);
+  a4=(a4-a1);
+  a4=cos(a4);
+  a3=(a3*a4);
   a0=(a0+a3);
   if (res[0]!=0) res[0][1]=a0;
   return 0;
@@ -618,7 +621,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_guards_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -626,7 +629,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_guards_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -647,29 +650,36 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_flight_fg:(x[4],pc[13])->(xdot[4],g[2]) */
+/* parkourbot_e_flight_fg:(x[4],pc[15])->(xdot[4],g[2]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3;
+  casadi_real a0, a1, a2, a3, a4;
   a0=arg[0][2];
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0][3];
   if (res[0]!=0) res[0][1]=a0;
-  a0=0.;
-  if (res[0]!=0) res[0][2]=a0;
-  a0=arg[1][10];
-  if (res[0]!=0) res[0][3]=a0;
-  a0=arg[1][11];
-  a1=arg[0][0];
-  a2=(a0-a1);
-  a3=arg[1][12];
-  a2=(a2+a3);
-  if (res[1]!=0) res[1][0]=a2;
-  a0=(a0+a1);
-  a0=(a0+a3);
-  if (res[1]!=0) res[1][1]=a0;
+  a1=0.;
+  if (res[0]!=0) res[0][2]=a1;
+  a1=arg[1][11];
+  if (res[0]!=0) res[0][3]=a1;
+  a1=arg[1][12];
+  a2=arg[0][0];
+  a3=(a1-a2);
+  a4=arg[1][14];
+  a3=(a3+a4);
+  if (res[1]!=0) res[1][0]=a3;
+  a1=(a1+a2);
+  a2=arg[1][13];
+  a3=arg[1][7];
+  a4=arg[1][10];
+  a4=(a4*a0);
+  a3=(a3-a4);
+  a3=cos(a3);
+  a2=(a2*a3);
+  a1=(a1+a2);
+  if (res[1]!=0) res[1][1]=a1;
   return 0;
 }
 
@@ -732,16 +742,16 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_fg_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s3;
+    case 0: return casadi_s1;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s6;
+    case 0: return casadi_s1;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -762,7 +772,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_flight_times:(p[10])->(ts_tmax[2]) */
+/* parkourbot_e_flight_times:(p[11])->(ts_tmax[2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -843,7 +853,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_times_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -864,7 +874,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_pre:(p[10])->(c[4]) */
+/* parkourbot_e_stance_pre:(p[11])->(c[4]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -951,7 +961,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_pre_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_pre_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -972,7 +982,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_stance_f:(x[6],pc[14])->(xdot[6]) */
+/* parkourbot_e_stance_f:(x[6],pc[15])->(xdot[6]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -984,13 +994,13 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a1;
   a2=arg[1][5];
   a2=(a2*a0);
-  a3=arg[1][10];
+  a3=arg[1][11];
   a2=(a2-a3);
   a3=arg[1][3];
   a4=arg[0][0];
   a3=(a3*a4);
   a2=(a2+a3);
-  a3=arg[1][11];
+  a3=arg[1][12];
   a5=arg[0][1];
   a6=sin(a5);
   a6=(a3*a6);
@@ -1014,7 +1024,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a5=cos(a5);
   a3=(a3*a5);
   a2=(a2+a3);
-  a3=arg[1][12];
+  a3=arg[1][13];
   a3=(a3*a1);
   a3=(a3*a4);
   a3=(a3*a0);
@@ -1087,15 +1097,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s8;
+    case 0: return casadi_s6;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1116,7 +1126,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_e_stance_jac:(x[6],p[10])->(df_dx[6x6]) */
+/* parkourbot_e_stance_jac:(x[6],p[11])->(df_dx[6x6]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1288,7 +1298,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_jac_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -1296,7 +1306,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_jac_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1317,7 +1327,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_stance_mass:(x[6],p[10])->(M[2x2]) */
+/* parkourbot_e_stance_mass:(x[6],p[11])->(M[2x2]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1393,7 +1403,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_mass_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_mass_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -1401,7 +1411,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_mass_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_mass_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1422,7 +1432,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_e_stance_guards:(x[6],p[10])->(g[2]) */
+/* parkourbot_e_stance_guards:(x[6],p[11])->(g[2]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1497,7 +1507,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_guards_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -1505,7 +1515,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1526,7 +1536,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_stance_fg:(x[6],pc[14])->(xdot[6],g[2]) */
+/* parkourbot_e_stance_fg:(x[6],pc[15])->(xdot[6],g[2]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1538,13 +1548,13 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a1;
   a2=arg[1][5];
   a2=(a2*a0);
-  a3=arg[1][10];
+  a3=arg[1][11];
   a2=(a2-a3);
   a3=arg[1][3];
   a4=arg[0][0];
   a3=(a3*a4);
   a2=(a2+a3);
-  a3=arg[1][11];
+  a3=arg[1][12];
   a5=arg[0][1];
   a6=sin(a5);
   a6=(a3*a6);
@@ -1568,7 +1578,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a5=cos(a5);
   a3=(a3*a5);
   a2=(a2+a3);
-  a3=arg[1][12];
+  a3=arg[1][13];
   a3=(a3*a1);
   a3=(a3*a4);
   a3=(a3*a0);
@@ -1580,7 +1590,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=0.;
   if (res[0]!=0) res[0][4]=a2;
   if (res[0]!=0) res[0][5]=a2;
-  a2=arg[1][13];
+  a2=arg[1][14];
   a2=(a2-a4);
   if (res[1]!=0) res[1][0]=a2;
   a2=arg[1][1];
@@ -1648,16 +1658,16 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_fg_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s8;
+    case 0: return casadi_s6;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s6;
+    case 0: return casadi_s6;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -1678,7 +1688,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_stance_times:(p[10])->(ts_tmax[2]) */
+/* parkourbot_e_stance_times:(p[11])->(ts_tmax[2]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1763,7 +1773,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_times_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1784,7 +1794,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_contact:(x[6],p[10])->(nt[2]) */
+/* parkourbot_e_stance_contact:(x[6],p[11])->(nt[2]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1889,7 +1899,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_contact_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_contact_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -1897,7 +1907,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_contact_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_contact_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1918,7 +1928,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_e_guard_collapse_jac:(x[6],p[10])->(dg_dx[1x6]) */
+/* parkourbot_e_guard_collapse_jac:(x[6],p[11])->(dg_dx[1x6]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1994,7 +2004,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_collapse_jac_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2002,7 +2012,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2023,7 +2033,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_work_bytes(casadi_int *
   return 0;
 }
 
-/* parkourbot_e_guard_fall_back_jac:(x[4],p[10])->(dg_dx[1x4]) */
+/* parkourbot_e_guard_fall_back_jac:(x[4],p[11])->(dg_dx[1x4]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -2097,7 +2107,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_fall_back_jac_name_out(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2105,7 +2115,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2126,7 +2136,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_guard_liftoff_jac:(x[6],p[10])->(dg_dx[1x6]) */
+/* parkourbot_e_guard_liftoff_jac:(x[6],p[11])->(dg_dx[1x6]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -2202,7 +2212,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_jac_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2210,7 +2220,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2231,7 +2241,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff:(x[6],p[10])->(x_plus[4]) */
+/* parkourbot_e_reset_liftoff:(x[6],p[11])->(x_plus[4]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2321,7 +2331,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2329,7 +2339,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -2350,7 +2360,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff_jac:(x[6],p[10])->(dR_dx[4x6]) */
+/* parkourbot_e_reset_liftoff_jac:(x[6],p[11])->(dR_dx[4x6]) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2466,7 +2476,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_jac_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2474,7 +2484,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2495,18 +2505,28 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_guard_touchdown_jac:(x[4],p[10])->(dg_dx[1x4]) */
+/* parkourbot_e_guard_touchdown_jac:(x[4],p[11])->(dg_dx[1x4]) */
 static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg;
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0;
+  casadi_real a0, a1, a2, a3;
   a0=1.;
   if (res[0]!=0) res[0][0]=a0;
   a0=0.;
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
+  a0=arg[1][1];
+  a1=arg[1][8];
+  a0=(a0*a1);
+  a1=arg[1][7];
+  a2=arg[1][10];
+  a3=arg[0][3];
+  a3=(a2*a3);
+  a1=(a1-a3);
+  a1=sin(a1);
+  a1=(a1*a2);
+  a0=(a0*a1);
   if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
@@ -2569,7 +2589,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_touchdown_jac_name_out(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2577,7 +2597,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2598,7 +2618,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_reset_touchdown:(x[4],p[10])->(x_plus[6]) */
+/* parkourbot_e_reset_touchdown:(x[4],p[11])->(x_plus[6]) */
 static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2609,10 +2629,13 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a0*a1);
   if (res[0]!=0) res[0][0]=a2;
   a3=arg[1][7];
+  a4=arg[1][10];
+  a5=arg[0][3];
+  a4=(a4*a5);
+  a3=(a3-a4);
   if (res[0]!=0) res[0][1]=a3;
-  a4=arg[0][3];
-  a5=sin(a3);
-  a6=(a4*a5);
+  a4=sin(a3);
+  a6=(a5*a4);
   a7=arg[0][2];
   a3=cos(a3);
   a8=(a7*a3);
@@ -2620,18 +2643,18 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][2]=a6;
   a7=(a7/a0);
   a7=(a7/a1);
-  a7=(a7*a5);
-  a4=(a4/a0);
-  a4=(a4/a1);
-  a4=(a4*a3);
-  a7=(a7+a4);
+  a7=(a7*a4);
+  a5=(a5/a0);
+  a5=(a5/a1);
+  a5=(a5*a3);
+  a7=(a7+a5);
   if (res[0]!=0) res[0][3]=a7;
   a7=-5.0000000000000000e-01;
-  a4=arg[1][2];
-  a7=(a7*a4);
+  a5=arg[1][2];
+  a7=(a7*a5);
   if (res[0]!=0) res[0][4]=a7;
   a7=arg[0][1];
-  a2=(a2*a5);
+  a2=(a2*a4);
   a7=(a7-a2);
   if (res[0]!=0) res[0][5]=a7;
   return 0;
@@ -2695,7 +2718,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_touchdown_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2703,7 +2726,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -2724,48 +2747,70 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_e_reset_touchdown_jac:(x[4],p[10])->(dR_dx[6x4]) */
+/* parkourbot_e_reset_touchdown_jac:(x[4],p[11])->(dR_dx[6x4]) */
 static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4;
-  a0=0.;
-  if (res[0]!=0) res[0][0]=a0;
-  if (res[0]!=0) res[0][1]=a0;
-  if (res[0]!=0) res[0][2]=a0;
-  if (res[0]!=0) res[0][3]=a0;
-  if (res[0]!=0) res[0][4]=a0;
-  if (res[0]!=0) res[0][5]=a0;
-  if (res[0]!=0) res[0][6]=a0;
-  if (res[0]!=0) res[0][7]=a0;
-  if (res[0]!=0) res[0][8]=a0;
-  if (res[0]!=0) res[0][9]=a0;
-  if (res[0]!=0) res[0][10]=a0;
-  a1=1.;
-  if (res[0]!=0) res[0][11]=a1;
-  if (res[0]!=0) res[0][12]=a0;
-  if (res[0]!=0) res[0][13]=a0;
-  a1=arg[1][7];
-  a2=cos(a1);
-  a3=(-a2);
-  if (res[0]!=0) res[0][14]=a3;
-  a1=sin(a1);
-  a3=arg[1][8];
-  a3=(1./a3);
-  a4=arg[1][1];
-  a3=(a3/a4);
-  a4=(a1*a3);
-  if (res[0]!=0) res[0][15]=a4;
-  if (res[0]!=0) res[0][16]=a0;
-  if (res[0]!=0) res[0][17]=a0;
-  if (res[0]!=0) res[0][18]=a0;
-  if (res[0]!=0) res[0][19]=a0;
-  if (res[0]!=0) res[0][20]=a1;
-  a2=(a2*a3);
-  if (res[0]!=0) res[0][21]=a2;
-  if (res[0]!=0) res[0][22]=a0;
-  if (res[0]!=0) res[0][23]=a0;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  a00=0.;
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a00;
+  if (res[0]!=0) res[0][6]=a00;
+  if (res[0]!=0) res[0][7]=a00;
+  if (res[0]!=0) res[0][8]=a00;
+  if (res[0]!=0) res[0][9]=a00;
+  if (res[0]!=0) res[0][10]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a00;
+  if (res[0]!=0) res[0][13]=a00;
+  a01=arg[1][7];
+  a02=arg[1][10];
+  a03=arg[0][3];
+  a04=(a02*a03);
+  a01=(a01-a04);
+  a04=cos(a01);
+  a05=(-a04);
+  if (res[0]!=0) res[0][14]=a05;
+  a01=sin(a01);
+  a05=arg[1][8];
+  a06=(1./a05);
+  a07=arg[1][1];
+  a06=(a06/a07);
+  a08=(a01*a06);
+  if (res[0]!=0) res[0][15]=a08;
+  if (res[0]!=0) res[0][16]=a00;
+  if (res[0]!=0) res[0][17]=a00;
+  if (res[0]!=0) res[0][18]=a00;
+  a08=(-a02);
+  if (res[0]!=0) res[0][19]=a08;
+  a08=(a04*a02);
+  a09=(a03*a08);
+  a09=(a01-a09);
+  a10=arg[0][2];
+  a01=(a01*a02);
+  a02=(a10*a01);
+  a09=(a09-a02);
+  if (res[0]!=0) res[0][20]=a09;
+  a04=(a04*a06);
+  a03=(a03/a07);
+  a03=(a03/a05);
+  a03=(a03*a01);
+  a04=(a04+a03);
+  a10=(a10/a07);
+  a10=(a10/a05);
+  a10=(a10*a08);
+  a04=(a04-a10);
+  if (res[0]!=0) res[0][21]=a04;
+  if (res[0]!=0) res[0][22]=a00;
+  a07=(a07*a05);
+  a07=(a07*a08);
+  if (res[0]!=0) res[0][23]=a07;
   return 0;
 }
 
@@ -2827,7 +2872,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_touchdown_jac_name_out(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2835,7 +2880,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2856,59 +2901,99 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_section_touchdown_to:(s[2],p[10])->(x[6],dx_ds[6x2]) */
+/* parkourbot_e_section_touchdown_to:(s[2],p[11])->(x[6],dx_ds[6x2]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
-  a0=arg[1][1];
-  a1=arg[1][8];
-  a0=(a0*a1);
-  if (res[0]!=0) res[0][0]=a0;
-  a1=arg[1][7];
-  if (res[0]!=0) res[0][1]=a1;
-  a2=cos(a1);
-  a3=(a0*a2);
-  a4=(a2*a3);
-  a1=sin(a1);
-  a0=(a0*a1);
-  a5=(a0*a1);
-  a4=(a4+a5);
-  a3=(a3/a4);
-  a5=arg[0][0];
-  a6=(a3*a5);
-  a7=(a0/a4);
-  a8=arg[0][1];
-  a9=(a7*a8);
-  a6=(a6+a9);
-  if (res[0]!=0) res[0][2]=a6;
-  a2=(a2/a4);
-  a8=(a2*a8);
-  a1=(a1/a4);
-  a5=(a1*a5);
-  a8=(a8-a5);
-  if (res[0]!=0) res[0][3]=a8;
-  a8=-5.0000000000000000e-01;
-  a5=arg[1][2];
-  a8=(a8*a5);
-  if (res[0]!=0) res[0][4]=a8;
-  a0=(-a0);
-  if (res[0]!=0) res[0][5]=a0;
-  a0=0.;
-  if (res[1]!=0) res[1][0]=a0;
-  if (res[1]!=0) res[1][1]=a0;
-  if (res[1]!=0) res[1][2]=a3;
-  a1=(-a1);
-  if (res[1]!=0) res[1][3]=a1;
-  if (res[1]!=0) res[1][4]=a0;
-  if (res[1]!=0) res[1][5]=a0;
-  if (res[1]!=0) res[1][6]=a0;
-  if (res[1]!=0) res[1][7]=a0;
-  if (res[1]!=0) res[1][8]=a7;
-  if (res[1]!=0) res[1][9]=a2;
-  if (res[1]!=0) res[1][10]=a0;
-  if (res[1]!=0) res[1][11]=a0;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[1][1];
+  a01=arg[1][8];
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[1][7];
+  a02=arg[1][10];
+  a03=arg[0][1];
+  a04=(a02*a03);
+  a01=(a01-a04);
+  if (res[0]!=0) res[0][1]=a01;
+  a04=cos(a01);
+  a05=(a00*a04);
+  a06=(a04*a05);
+  a01=sin(a01);
+  a07=(a00*a01);
+  a08=(a07*a01);
+  a06=(a06+a08);
+  a08=(a05/a06);
+  a09=arg[0][0];
+  a10=(a08*a09);
+  a11=(a07/a06);
+  a12=(a11*a03);
+  a10=(a10+a12);
+  if (res[0]!=0) res[0][2]=a10;
+  a10=(a04/a06);
+  a12=(a10*a03);
+  a13=(a01/a06);
+  a14=(a13*a09);
+  a12=(a12-a14);
+  if (res[0]!=0) res[0][3]=a12;
+  a12=-5.0000000000000000e-01;
+  a14=arg[1][2];
+  a12=(a12*a14);
+  if (res[0]!=0) res[0][4]=a12;
+  a12=(-a07);
+  if (res[0]!=0) res[0][5]=a12;
+  a12=0.;
+  if (res[1]!=0) res[1][0]=a12;
+  if (res[1]!=0) res[1][1]=a12;
+  if (res[1]!=0) res[1][2]=a08;
+  a14=(-a13);
+  if (res[1]!=0) res[1][3]=a14;
+  if (res[1]!=0) res[1][4]=a12;
+  if (res[1]!=0) res[1][5]=a12;
+  if (res[1]!=0) res[1][6]=a12;
+  a14=(-a02);
+  if (res[1]!=0) res[1][7]=a14;
+  a14=(a01*a02);
+  a15=(a00*a14);
+  a16=(a15/a06);
+  a08=(a08/a06);
+  a05=(a05*a14);
+  a15=(a04*a15);
+  a05=(a05+a15);
+  a04=(a04*a02);
+  a00=(a00*a04);
+  a01=(a01*a00);
+  a07=(a07*a04);
+  a01=(a01+a07);
+  a05=(a05-a01);
+  a08=(a08*a05);
+  a16=(a16-a08);
+  a16=(a09*a16);
+  a08=(a00/a06);
+  a01=(a11/a06);
+  a01=(a01*a05);
+  a08=(a08+a01);
+  a08=(a03*a08);
+  a11=(a11-a08);
+  a16=(a16+a11);
+  if (res[1]!=0) res[1][8]=a16;
+  a14=(a14/a06);
+  a16=(a10/a06);
+  a16=(a16*a05);
+  a14=(a14-a16);
+  a03=(a03*a14);
+  a03=(a03+a10);
+  a04=(a04/a06);
+  a13=(a13/a06);
+  a13=(a13*a05);
+  a04=(a04+a13);
+  a09=(a09*a04);
+  a03=(a03+a09);
+  if (res[1]!=0) res[1][9]=a03;
+  if (res[1]!=0) res[1][10]=a12;
+  if (res[1]!=0) res[1][11]=a00;
   return 0;
 }
 
@@ -2971,7 +3056,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_section_touchdown_to_name_out(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2979,8 +3064,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsit
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s14;
+    case 0: return casadi_s6;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -3001,7 +3086,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_work_bytes(casadi_int
   return 0;
 }
 
-/* parkourbot_e_section_touchdown_from:(x[6],p[10])->(s[2],ds_dx[2x6]) */
+/* parkourbot_e_section_touchdown_from:(x[6],p[11])->(s[2],ds_dx[2x6]) */
 static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3104,7 +3189,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_section_touchdown_from_name_out(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -3112,8 +3197,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_spars
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s15;
+    case 0: return casadi_s5;
+    case 1: return casadi_s13;
     default: return 0;
   }
 }

@@ -72,6 +72,7 @@ extern "C" {
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
+#define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -100,27 +101,30 @@ extern "C" {
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 static const casadi_int casadi_s0[3] = {4, 1, 1};
-static const casadi_int casadi_s1[3] = {10, 1, 1};
+static const casadi_int casadi_s1[3] = {11, 1, 1};
 static const casadi_int casadi_s2[3] = {2, 1, 1};
 static const casadi_int casadi_s3[3] = {1, 1, 1};
 static const casadi_int casadi_s4[3] = {6, 1, 1};
 static const casadi_int casadi_s5[3] = {2, 2, 1};
-static const casadi_int casadi_s6[3] = {7, 1, 1};
+static const casadi_int casadi_s6[3] = {8, 1, 1};
 static const casadi_int casadi_s7[10] = 
   {1, 6, 0, 1, 1, 1, 1, 1,
   1, 0};
 static const casadi_int casadi_s8[8] = {1, 4, 0, 1, 1, 1, 1, 0};
-static const casadi_int casadi_s9[23] = 
+static const casadi_int casadi_s9[9] = 
+  {1, 4, 0, 1, 1, 1, 2, 0,
+  0};
+static const casadi_int casadi_s10[23] = 
   {4, 6, 0, 4, 8, 10, 12, 13,
   14, 0, 1, 2, 3, 0, 1, 2,
   3, 2, 3, 2, 3, 0, 1};
-static const casadi_int casadi_s10[12] = 
-  {6, 4, 0, 0, 1, 3, 5, 5,
-  2, 3, 2, 3};
-static const casadi_int casadi_s11[3] = {3, 1, 1};
-static const casadi_int casadi_s12[8] = {6, 1, 0, 4, 0, 1, 2, 3};
+static const casadi_int casadi_s11[14] = 
+  {6, 4, 0, 0, 1, 3, 7, 5,
+  2, 3, 1, 2, 3, 5};
+static const casadi_int casadi_s12[3] = {3, 1, 1};
+static const casadi_int casadi_s13[8] = {6, 1, 0, 4, 0, 1, 2, 3};
 
-/* parkourbot_flight_base:(x[4],p[10])->(base[4]) */
+/* parkourbot_flight_base:(x[4],p[11])->(base[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -224,7 +228,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_base_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_flight_bias:(x[4],p[10])->(h[2]) */
+/* parkourbot_flight_bias:(x[4],p[11])->(h[2]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -326,7 +330,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_bias_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_flight_energy:(x[4],p[10])->(E) */
+/* parkourbot_flight_energy:(x[4],p[11])->(E) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -438,7 +442,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_energy_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_flight_kinematics:(x[4],p[10])->(bodies[6]) */
+/* parkourbot_flight_kinematics:(x[4],p[11])->(bodies[6]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -545,7 +549,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_kinematics_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_flight_mass_matrix:(x[4],p[10])->(M[2x2]) */
+/* parkourbot_flight_mass_matrix:(x[4],p[11])->(M[2x2]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -647,7 +651,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_mass_matrix_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_flight_max_duration:(p[10])->(T_max) */
+/* parkourbot_flight_max_duration:(p[11])->(T_max) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -748,7 +752,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_max_duration_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_flight_rhs:(x[4],p[10])->(xdot[4]) */
+/* parkourbot_flight_rhs:(x[4],p[11])->(xdot[4]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -853,7 +857,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_flight_rhs_nd:(xhat[4],groups[7])->(xhat_dot[4]) */
+/* parkourbot_flight_rhs_nd:(xhat[4],groups[8])->(xhat_dot[4]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -957,7 +961,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_nd_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_flight_state_scale:(p[10])->(scale[4]) */
+/* parkourbot_flight_state_scale:(p[11])->(scale[4]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1060,12 +1064,12 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_state_scale_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_groups_to_params:(groups[7],p[10])->(p_new[10]) */
+/* parkourbot_groups_to_params:(groups[8],p[11])->(p_new[11]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3;
+  casadi_real a0, a1, a2, a3, a4, a5;
   a0=arg[1]? arg[1][0] : 0;
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[1]? arg[1][1] : 0;
@@ -1082,24 +1086,29 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][4]=a3;
   a2=arg[0]? arg[0][2] : 0;
   a2=(a2*a0);
-  a3=(a3/a1);
-  a3=sqrt(a3);
-  a2=(a2*a3);
+  a4=(a3/a1);
+  a4=sqrt(a4);
+  a2=(a2*a4);
   if (res[0]!=0) res[0][5]=a2;
   a2=arg[0]? arg[0][3] : 0;
-  a1=casadi_sq(a1);
-  a2=(a2*a1);
+  a5=casadi_sq(a1);
+  a2=(a2*a5);
   a2=(a2*a0);
-  a2=(a2*a3);
+  a2=(a2*a4);
   if (res[0]!=0) res[0][6]=a2;
   a2=arg[0]? arg[0][5] : 0;
   if (res[0]!=0) res[0][7]=a2;
-  a2=arg[0]? arg[0][6] : 0;
+  a2=arg[0]? arg[0][7] : 0;
   if (res[0]!=0) res[0][8]=a2;
   a2=arg[0]? arg[0][4] : 0;
   a2=(a2*a0);
-  a2=(a2*a3);
+  a2=(a2*a4);
   if (res[0]!=0) res[0][9]=a2;
+  a2=arg[0]? arg[0][6] : 0;
+  a3=(a3*a1);
+  a3=sqrt(a3);
+  a2=(a2/a3);
+  if (res[0]!=0) res[0][10]=a2;
   return 0;
 }
 
@@ -1190,7 +1199,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_groups_to_params_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_guard_collapse:(x[6],p[10])->(g) */
+/* parkourbot_guard_collapse:(x[6],p[11])->(g) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1292,7 +1301,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_guard_collapse_jac:(x[6],p[10])->(dg_dx[1x6,1nz]) */
+/* parkourbot_guard_collapse_jac:(x[6],p[11])->(dg_dx[1x6,1nz]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1391,7 +1400,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_jac_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_guard_fall_back:(x[4],p[10])->(g) */
+/* parkourbot_guard_fall_back:(x[4],p[11])->(g) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1500,7 +1509,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_guard_fall_back_jac:(x[4],p[10])->(dg_dx[1x4,1nz]) */
+/* parkourbot_guard_fall_back_jac:(x[4],p[11])->(dg_dx[1x4,1nz]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1599,7 +1608,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_guard_liftoff:(x[6],p[10])->(g) */
+/* parkourbot_guard_liftoff:(x[6],p[11])->(g) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1699,7 +1708,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_guard_liftoff_jac:(x[6],p[10])->(dg_dx[1x6,1nz]) */
+/* parkourbot_guard_liftoff_jac:(x[6],p[11])->(dg_dx[1x6,1nz]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1798,12 +1807,12 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_guard_touchdown:(x[4],p[10])->(g) */
+/* parkourbot_guard_touchdown:(x[4],p[11])->(g) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2;
+  casadi_real a0, a1, a2, a3, a4;
   a0=-5.0000000000000000e-01;
   a1=arg[1]? arg[1][2] : 0;
   a0=(a0*a1);
@@ -1813,6 +1822,10 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=arg[1]? arg[1][8] : 0;
   a1=(a1*a2);
   a2=arg[1]? arg[1][7] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][3] : 0;
+  a3=(a3*a4);
+  a2=(a2-a3);
   a2=cos(a2);
   a1=(a1*a2);
   a0=(a0+a1);
@@ -1907,15 +1920,26 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_guard_touchdown_jac:(x[4],p[10])->(dg_dx[1x4,1nz]) */
+/* parkourbot_guard_touchdown_jac:(x[4],p[11])->(dg_dx[1x4,2nz]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg;
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0;
+  casadi_real a0, a1, a2, a3;
   a0=1.;
   if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][1] : 0;
+  a1=arg[1]? arg[1][8] : 0;
+  a0=(a0*a1);
+  a1=arg[1]? arg[1][7] : 0;
+  a2=arg[1]? arg[1][10] : 0;
+  a3=arg[0]? arg[0][3] : 0;
+  a3=(a2*a3);
+  a1=(a1-a3);
+  a1=sin(a1);
+  a1=(a1*a2);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
   return 0;
 }
 
@@ -1985,7 +2009,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2006,12 +2030,12 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_params_to_groups:(p[10])->(groups[7]) */
+/* parkourbot_params_to_groups:(p[11])->(groups[8]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3;
+  casadi_real a0, a1, a2, a3, a4, a5;
   a0=arg[0]? arg[0][3] : 0;
   a1=arg[0]? arg[0][4] : 0;
   a0=(a0/a1);
@@ -2025,24 +2049,29 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a0;
   a0=arg[0]? arg[0][5] : 0;
   a0=(a0/a3);
-  a1=(a1/a2);
-  a1=sqrt(a1);
-  a0=(a0/a1);
+  a4=(a1/a2);
+  a4=sqrt(a4);
+  a0=(a0/a4);
   if (res[0]!=0) res[0][2]=a0;
   a0=arg[0]? arg[0][6] : 0;
-  a2=casadi_sq(a2);
-  a0=(a0/a2);
+  a5=casadi_sq(a2);
+  a0=(a0/a5);
   a0=(a0/a3);
-  a0=(a0/a1);
+  a0=(a0/a4);
   if (res[0]!=0) res[0][3]=a0;
   a0=arg[0]? arg[0][9] : 0;
   a0=(a0/a3);
-  a0=(a0/a1);
+  a0=(a0/a4);
   if (res[0]!=0) res[0][4]=a0;
   a0=arg[0]? arg[0][7] : 0;
   if (res[0]!=0) res[0][5]=a0;
-  a0=arg[0]? arg[0][8] : 0;
+  a0=arg[0]? arg[0][10] : 0;
+  a1=(a1*a2);
+  a1=sqrt(a1);
+  a0=(a0*a1);
   if (res[0]!=0) res[0][6]=a0;
+  a0=arg[0]? arg[0][8] : 0;
+  if (res[0]!=0) res[0][7]=a0;
   return 0;
 }
 
@@ -2131,7 +2160,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_reset_liftoff:(x[6],p[10])->(x_plus[4]) */
+/* parkourbot_reset_liftoff:(x[6],p[11])->(x_plus[4]) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2250,7 +2279,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_reset_liftoff_jac:(x[6],p[10])->(dxplus_dx[4x6,14nz]) */
+/* parkourbot_reset_liftoff_jac:(x[6],p[11])->(dxplus_dx[4x6,14nz]) */
 static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2363,7 +2392,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_jac_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2384,7 +2413,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_reset_touchdown:(x[4],p[10])->(x_plus[6]) */
+/* parkourbot_reset_touchdown:(x[4],p[11])->(x_plus[6]) */
 static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2395,10 +2424,13 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a0*a1);
   if (res[0]!=0) res[0][0]=a2;
   a3=arg[1]? arg[1][7] : 0;
+  a4=arg[1]? arg[1][10] : 0;
+  a5=arg[0]? arg[0][3] : 0;
+  a4=(a4*a5);
+  a3=(a3-a4);
   if (res[0]!=0) res[0][1]=a3;
-  a4=arg[0]? arg[0][3] : 0;
-  a5=sin(a3);
-  a6=(a4*a5);
+  a4=sin(a3);
+  a6=(a5*a4);
   a7=arg[0]? arg[0][2] : 0;
   a3=cos(a3);
   a8=(a7*a3);
@@ -2406,18 +2438,18 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][2]=a6;
   a7=(a7/a0);
   a7=(a7/a1);
-  a7=(a7*a5);
-  a4=(a4/a0);
-  a4=(a4/a1);
-  a4=(a4*a3);
-  a7=(a7+a4);
+  a7=(a7*a4);
+  a5=(a5/a0);
+  a5=(a5/a1);
+  a5=(a5*a3);
+  a7=(a7+a5);
   if (res[0]!=0) res[0][3]=a7;
   a7=-5.0000000000000000e-01;
-  a4=arg[1]? arg[1][2] : 0;
-  a7=(a7*a4);
+  a5=arg[1]? arg[1][2] : 0;
+  a7=(a7*a5);
   if (res[0]!=0) res[0][4]=a7;
   a7=arg[0]? arg[0][1] : 0;
-  a2=(a2*a5);
+  a2=(a2*a4);
   a7=(a7-a2);
   if (res[0]!=0) res[0][5]=a7;
   return 0;
@@ -2510,28 +2542,52 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_reset_touchdown_jac:(x[4],p[10])->(dxplus_dx[6x4,5nz]) */
+/* parkourbot_reset_touchdown_jac:(x[4],p[11])->(dxplus_dx[6x4,7nz]) */
 static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=1.;
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[1]? arg[1][7] : 0;
-  a1=cos(a0);
-  a2=(-a1);
-  if (res[0]!=0) res[0][1]=a2;
+  a1=arg[1]? arg[1][10] : 0;
+  a2=arg[0]? arg[0][3] : 0;
+  a3=(a1*a2);
+  a0=(a0-a3);
+  a3=cos(a0);
+  a4=(-a3);
+  if (res[0]!=0) res[0][1]=a4;
   a0=sin(a0);
-  a2=arg[1]? arg[1][8] : 0;
-  a2=(1./a2);
-  a3=arg[1]? arg[1][1] : 0;
-  a2=(a2/a3);
-  a3=(a0*a2);
-  if (res[0]!=0) res[0][2]=a3;
-  if (res[0]!=0) res[0][3]=a0;
-  a1=(a1*a2);
-  if (res[0]!=0) res[0][4]=a1;
+  a4=arg[1]? arg[1][8] : 0;
+  a5=(1./a4);
+  a6=arg[1]? arg[1][1] : 0;
+  a5=(a5/a6);
+  a7=(a0*a5);
+  if (res[0]!=0) res[0][2]=a7;
+  a7=(-a1);
+  if (res[0]!=0) res[0][3]=a7;
+  a7=(a3*a1);
+  a8=(a2*a7);
+  a8=(a0-a8);
+  a9=arg[0]? arg[0][2] : 0;
+  a0=(a0*a1);
+  a1=(a9*a0);
+  a8=(a8-a1);
+  if (res[0]!=0) res[0][4]=a8;
+  a3=(a3*a5);
+  a2=(a2/a6);
+  a2=(a2/a4);
+  a2=(a2*a0);
+  a3=(a3+a2);
+  a9=(a9/a6);
+  a9=(a9/a4);
+  a9=(a9*a7);
+  a3=(a3-a9);
+  if (res[0]!=0) res[0][5]=a3;
+  a6=(a6*a4);
+  a6=(a6*a7);
+  if (res[0]!=0) res[0][6]=a6;
   return 0;
 }
 
@@ -2601,7 +2657,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2622,7 +2678,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_scales:(p[10])->(length_time_mass[3]) */
+/* parkourbot_scales:(p[11])->(length_time_mass[3]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2703,7 +2759,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_scales_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_scales_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -2724,7 +2780,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_scales_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* parkourbot_section_touchdown_from_state:(x[6],p[10])->(s[2]) */
+/* parkourbot_section_touchdown_from_state:(x[6],p[11])->(s[2]) */
 static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2835,7 +2891,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state_work_bytes(casa
   return 0;
 }
 
-/* parkourbot_section_touchdown_search_box:(p[10])->(low[2],high[2]) */
+/* parkourbot_section_touchdown_search_box:(p[11])->(low[2],high[2]) */
 static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2947,7 +3003,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box_work_bytes(casa
   return 0;
 }
 
-/* parkourbot_section_touchdown_to_state:(s[2],p[10])->(x[6]) */
+/* parkourbot_section_touchdown_to_state:(s[2],p[11])->(x[6]) */
 static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2958,26 +3014,29 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=(a0*a1);
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[1]? arg[1][7] : 0;
+  a2=arg[1]? arg[1][10] : 0;
+  a3=arg[0]? arg[0][1] : 0;
+  a2=(a2*a3);
+  a1=(a1-a2);
   if (res[0]!=0) res[0][1]=a1;
   a2=cos(a1);
-  a3=(a0*a2);
-  a4=(a2*a3);
+  a4=(a0*a2);
+  a5=(a2*a4);
   a1=sin(a1);
   a0=(a0*a1);
-  a5=(a0*a1);
-  a4=(a4+a5);
-  a3=(a3/a4);
-  a5=arg[0]? arg[0][0] : 0;
-  a3=(a3*a5);
-  a6=(a0/a4);
-  a7=arg[0]? arg[0][1] : 0;
-  a6=(a6*a7);
-  a3=(a3+a6);
-  if (res[0]!=0) res[0][2]=a3;
-  a2=(a2/a4);
-  a2=(a2*a7);
-  a1=(a1/a4);
-  a1=(a1*a5);
+  a6=(a0*a1);
+  a5=(a5+a6);
+  a4=(a4/a5);
+  a6=arg[0]? arg[0][0] : 0;
+  a4=(a4*a6);
+  a7=(a0/a5);
+  a7=(a7*a3);
+  a4=(a4+a7);
+  if (res[0]!=0) res[0][2]=a4;
+  a2=(a2/a5);
+  a2=(a2*a3);
+  a1=(a1/a5);
+  a1=(a1*a6);
   a2=(a2-a1);
   if (res[0]!=0) res[0][3]=a2;
   a2=-5.0000000000000000e-01;
@@ -3076,7 +3135,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state_work_bytes(casadi
   return 0;
 }
 
-/* parkourbot_stance_base:(x[6],p[10])->(base[4]) */
+/* parkourbot_stance_base:(x[6],p[11])->(base[4]) */
 static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3195,7 +3254,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_base_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_stance_bias:(x[6],p[10])->(h[2]) */
+/* parkourbot_stance_bias:(x[6],p[11])->(h[2]) */
 static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3332,7 +3391,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_bias_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_stance_contact_force:(x[6],p[10])->(lambda[2],lambda_nt[2]) */
+/* parkourbot_stance_contact_force:(x[6],p[11])->(lambda[2],lambda_nt[2]) */
 static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3470,7 +3529,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force_work_bytes(casadi_int *
   return 0;
 }
 
-/* parkourbot_stance_energy:(x[6],p[10])->(E) */
+/* parkourbot_stance_energy:(x[6],p[11])->(E) */
 static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3601,7 +3660,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_energy_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_stance_kinematics:(x[6],p[10])->(bodies[6]) */
+/* parkourbot_stance_kinematics:(x[6],p[11])->(bodies[6]) */
 static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3723,7 +3782,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_stance_mass_matrix:(x[6],p[10])->(M[2x2]) */
+/* parkourbot_stance_mass_matrix:(x[6],p[11])->(M[2x2]) */
 static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3828,7 +3887,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_stance_max_duration:(p[10])->(T_max) */
+/* parkourbot_stance_max_duration:(p[11])->(T_max) */
 static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3929,7 +3988,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_stance_rhs:(x[6],p[10])->(xdot[6x1,4nz]) */
+/* parkourbot_stance_rhs:(x[6],p[11])->(xdot[6x1,4nz]) */
 static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4052,7 +4111,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -4073,7 +4132,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_stance_rhs_nd:(xhat[6],groups[7])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
+/* parkourbot_stance_rhs_nd:(xhat[6],groups[8])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
 static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4209,7 +4268,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_nd_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     case 1: return casadi_s2;
     default: return 0;
   }
@@ -4231,7 +4290,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_stance_state_scale:(p[10])->(scale[6]) */
+/* parkourbot_stance_state_scale:(p[11])->(scale[6]) */
 static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4338,7 +4397,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_stance_time_scale:(p[10])->(t_scale) */
+/* parkourbot_stance_time_scale:(p[11])->(t_scale) */
 static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
