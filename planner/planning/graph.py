@@ -186,6 +186,9 @@ class TransitionGraph:
                  "eroded_basin_cells": int(np.sum(n.basin())),
                  "attractors": len(n.result["attractors"]),
                  "spurious_groups": len(n.result["spurious"])}
+            if "metastability" in n.result:         # planner.planning.metastable
+                d["expected_leaps"] = n.result["metastability"]["expected_leaps"]
+                d["metastability"] = n.result["metastability"]
             if full:
                 d["params"] = [float(v) for v in n.params]
                 d["result"] = n.result
