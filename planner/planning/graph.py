@@ -24,10 +24,11 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from ..sim.batch import batch_map, compiled_engine
+from ..sim.batch import compiled_engine
 from .cellmap import Attractor, Chart, Grid, basins_many, erode, margin_at
 from ..sim.model import Model, ModelError, load_model, parse_value
 from ..sim.progress import Progress
+from .leaps import map_rows
 from .tasks import run_batched, run_tasks
 
 
@@ -155,6 +156,8 @@ class TransitionGraph:
     strict_entry: bool
     stats: dict = field(default_factory=dict)
     passive_reading: str = "mapped"
+    switch: str = "section"
+    converge_tol: float = 0.5
 
     def node(self, nid) -> Node:
         for n in self.nodes:
@@ -198,7 +201,7 @@ class TransitionGraph:
                 "controllers": self.controllers, "terrains": self.terrains, "settings": self.settings,
                 "nodes": nodes, "edges": edges, "section": self.chart.describe(),
                 "grid": {**self.grid.to_dict(), "maps": self.maps, "erosion": self.erosion},
-                "passive_reading": self.passive_reading,
+                "passive_reading": self.passive_reading, "switch": self.switch, "converge_tol": self.converge_tol,
                 "strict_entry": self.strict_entry, "stats": self.stats}
 
     def write(self, path):
@@ -227,8 +230,15 @@ def _region(chart, plist, region):
 
 def build_graph(model: Model, section: str, controller, terrain, settings=None, grid_shape=(30, 30), region=None,
                 maps=10, erosion=1, check=None, scheduler=None, workers=None, cache=None, keep=None, ref=None,
-                strict_entry=True, iterations=60, sim_leaps=40, root=None, progress=True, passive="mapped"):
-    """controller, terrain: (NAME, [values]). Returns a TransitionGraph (see the module doc)."""
+                strict_entry=True, iterations=60, sim_leaps=40, root=None, progress=True, passive="mapped",
+                switch="section", converge_tol=0.5):
+    """controller, terrain: (NAME, [values]). Returns a TransitionGraph (see the module doc).
+
+    switch: "section" (a controlled switch re-embeds the section point with the new controller)
+    or "flight" (the controller changes in flight: the first leap starts from the section point
+    embedded with the old one, e.g. a leg length or angle set during the flight). converge_tol:
+    the distance to the target's attractor, in cells, within which a simulated switch has
+    converged (its transient: leaps and the height gained or lost meanwhile)."""
     t0 = time.perf_counter()
     settings = dict(settings or {})
     cname, cvals = controller
@@ -248,6 +258,10 @@ def build_graph(model: Model, section: str, controller, terrain, settings=None, 
         raise ModelError(f"unknown passive reading '{passive}' (valid: {', '.join(PASSIVE_READINGS)})")
     if check not in (None, "cells", "simulation"):
         raise ModelError(f"unknown check '{check}' (valid: cells, simulation)")
+    if switch not in SWITCHES:
+        raise ModelError(f"unknown switch convention '{switch}' (valid: {', '.join(SWITCHES)})")
+    if not (np.isfinite(converge_tol) and converge_tol > 0):
+        raise ModelError(f"the convergence tolerance must be a number of cells > 0, got {converge_tol}")
     base = model.with_params(settings)
     chart = Chart(model, section, keep=keep, ref=ref)
     pairs = [(c, t) for t in tvals for c in cvals]
@@ -275,7 +289,7 @@ def build_graph(model: Model, section: str, controller, terrain, settings=None, 
     for n in nodes:
         G.add_node(n.id)
     tg = TransitionGraph(model, chart, grid, cname, tname, cvals, tvals, nodes, G, settings, int(maps), int(erosion),
-                         bool(strict_entry), passive_reading=passive)
+                         bool(strict_entry), passive_reading=passive, switch=switch, converge_tol=float(converge_tol))
     cells = cell_edges(tg, passive)
     sim = simulated_edges(tg, leaps=sim_leaps, scheduler=scheduler, workers=workers, cache=cache, root=root,
                           batched=batched) if check == "simulation" else None
@@ -329,13 +343,15 @@ def cell_edges(tg, passive_reading="mapped"):
         raise ModelError(f"unknown passive reading '{passive_reading}' (valid: {', '.join(PASSIVE_READINGS)})")
     cands = _candidates(tg)
     edges = {}
-    passive = [(s, d) for s, d, k in cands if k == "passive" and passive_reading == "mapped"]
+    passive = [(s, d) for s, d, k in cands if (k == "passive" and passive_reading == "mapped")
+               or (k == "controlled" and tg.switch == "flight")]
     # the passive switch: the attractor's points mapped once with the new terrain (Fig 6.7)
     mapped = {}
     if passive:
         S = np.concatenate([np.asarray(s.attractor["points"]) for s, _d in passive])
         P = np.concatenate([np.repeat(d.params[None, :], s.attractor["period"], 0) for s, d in passive])
-        res = batch_map(tg.model, tg.chart.section, S, P, leaps=1, strict_entry=tg.strict_entry)
+        P0 = np.concatenate([np.repeat(start_params(tg, s, d)[None, :], s.attractor["period"], 0) for s, d in passive])
+        res = map_rows(tg.model, tg.chart.section, S, P0, P, strict_entry=tg.strict_entry, heights=False)
         tg.stats["passive_maps"] = len(S)
         k = 0
         for s, d in passive:
@@ -353,20 +369,37 @@ def cell_edges(tg, passive_reading="mapped"):
     return edges
 
 
+SWITCHES = ("section", "flight")
+
+
+def start_params(tg, source, target):
+    """The parameters that embed the section point where a switch from source to target starts:
+    the target's, or with the in-flight convention the source's controller in the target's terrain."""
+    if tg.switch != "flight" or source.terrain != target.terrain:
+        return target.params
+    return tg.model.with_params({tg.controller: source.controller}, base=target.params)
+
+
 def switch_task(task: dict) -> dict:
-    """Iterate the true map `leaps` times from each switched state (a worker task: plain data)."""
+    """Iterate the true map `leaps` times from each switched state (a worker task: plain data): the
+    chart path and the height gained at each leap (the first leap embedded with start_params)."""
     m = load_model(task["model"], root=task.get("root"))
     chart = Chart(m, task["section"], keep=task.get("keep"), ref=task.get("ref"))
     S = np.asarray(task["starts"], float)
     P = np.asarray(task["params"], float)
-    path = [chart.project(S)]
+    P0 = np.asarray(task.get("start_params") or task["params"], float)
+    coord = task.get("coordinate", "y")
+    path, rise = [chart.project(S)], []
     ok = np.ones(len(S), bool)
-    for _ in range(task["leaps"]):
-        res = batch_map(m, chart.section, S, P, leaps=1, strict_entry=task["strict_entry"])
+    for k in range(task["leaps"]):
+        res = map_rows(m, chart.section, S, P0 if k == 0 else P, P, strict_entry=task["strict_entry"],
+                       coordinate=coord)
         ok &= res.ok
         S = np.where(np.isfinite(res.images), res.images, S)
         path.append(chart.project(S))
-    return {"ok": ok.tolist(), "path": np.stack(path, axis=1).tolist()}
+        rise.append(np.where(res.ok, res.rise, 0.0))
+    return {"ok": ok.tolist(), "path": np.stack(path, axis=1).tolist(),
+            "rise": (np.stack(rise, axis=1) if rise else np.zeros((len(S), 0))).tolist()}
 
 
 def switch_tasks(tasks: list) -> list:
@@ -377,12 +410,13 @@ def switch_tasks(tasks: list) -> list:
              t["leaps"]) for t in tasks}
     if len(keys) > 1:
         return [switch_task(t) for t in tasks]
-    one = dict(tasks[0], starts=[s for t in tasks for s in t["starts"]], params=[q for t in tasks for q in t["params"]])
+    one = dict(tasks[0], starts=[s for t in tasks for s in t["starts"]], params=[q for t in tasks for q in t["params"]],
+               start_params=[q for t in tasks for q in (t.get("start_params") or t["params"])])
     r = switch_task(one)
     out, k = [], 0
     for t in tasks:
         n = len(t["starts"])
-        out.append({"ok": r["ok"][k:k + n], "path": r["path"][k:k + n]})
+        out.append({"ok": r["ok"][k:k + n], "path": r["path"][k:k + n], "rise": r["rise"][k:k + n]})
         k += n
     return out
 
@@ -402,7 +436,9 @@ def simulated_edges(tg, leaps=40, scheduler=None, workers=None, cache=None, root
     tasks = [{"model": tg.model.name, "root": None if root is None else str(root), "section": tg.chart.section.name,
               "keep": tg.chart.keep if tg.chart.solve else None, "ref": tg.chart.ref, "strict_entry": tg.strict_entry,
               "leaps": int(leaps), "starts": [list(map(float, s.attractor["points"][0])) for s, _d, _k in grp],
-              "params": [[float(v) for v in d.params] for _s, d, _k in grp]} for grp in groups]
+              "params": [[float(v) for v in d.params] for _s, d, _k in grp],
+              "start_params": [[float(v) for v in start_params(tg, s, d)] for s, d, _k in grp],
+              "coordinate": "y", "heights": True} for grp in groups]
     with Progress(len(tasks), f"simulating {len(cands)} switches") as bar:
         if batched:
             results = run_batched(switch_tasks, tasks, cache=cache, progress=bar)
@@ -410,18 +446,20 @@ def simulated_edges(tg, leaps=40, scheduler=None, workers=None, cache=None, root
             results = run_tasks(switch_task, tasks, scheduler=scheduler, workers=workers, cache=cache, progress=bar)
     tg.stats["sim_maps"] = len(cands) * leaps
     edges = {}
-    half = 0.5 * tg.grid.cell
+    tol = tg.converge_tol * tg.grid.cell
     for grp, res in zip(groups, results):
-        for (s, d, kind), ok, path in zip(grp, res["ok"], res["path"]):
+        for (s, d, kind), ok, path, rise in zip(grp, res["ok"], res["path"], res["rise"]):
             if not ok:
                 continue
             att = np.asarray(d.attractor["chart_points"])
-            near = np.array([np.min(np.max(np.abs(tg.chart.diff(att, np.asarray(c))) / half, axis=1)) <= 1.0
+            near = np.array([np.min(np.max(np.abs(tg.chart.diff(att, np.asarray(c))) / tol, axis=1)) <= 1.0
                              for c in path])
             if not near[-1]:
                 continue
             first = len(near) - int(np.argmin(near[::-1])) if not np.all(near) else 0
-            edges[(s.id, d.id)] = {"kind": kind, "leaps": int(first)}
+            h = np.concatenate([[0.0], np.cumsum(rise)])[:first + 1]
+            edges[(s.id, d.id)] = {"kind": kind, "leaps": int(first), "transient_rise": float(h[-1]),
+                                   "transient_low": float(np.min(h)), "transient_high": float(np.max(h))}
     return edges
 
 
@@ -436,6 +474,8 @@ def _assemble(tg, cells, sim):
                  "by_cells": c is not None,
                  "by_simulation": None if sim is None else s is not None,
                  "leaps": s["leaps"] if s is not None else c["leaps_estimate"]}
+        if s is not None:          # the transient to within converge_tol of the target's attractor
+            attrs.update({k: s[k] for k in ("transient_rise", "transient_low", "transient_high")})
         tg.G.add_edge(u, v, **attrs)
     if sim is not None:
         # cell edges the simulation refutes stay visible in the stats, not in the graph
@@ -465,6 +505,7 @@ def load_graph(path, model=None) -> TransitionGraph:
             G.add_edge(e["from"], e["to"], **{k: v for k, v in e.items() if k not in ("from", "to")})
         return TransitionGraph(m, chart, grid, d["controller"], d["terrain"], d["controllers"], d["terrains"], nodes,
                                G, d.get("settings", {}), int(g["maps"]), int(g["erosion"]), bool(d["strict_entry"]),
-                               d.get("stats", {}), d.get("passive_reading", "mapped"))
+                               d.get("stats", {}), d.get("passive_reading", "mapped"), d.get("switch", "section"),
+                               float(d.get("converge_tol", 0.5)))
     except (KeyError, TypeError) as exc:
         raise ModelError(f"graph file {path} is not a climb graph (missing {exc})") from None

@@ -267,8 +267,16 @@ def _switches(tg, path, heights):
 
 
 # -- known terrain sequences (height-aware) -------------------------------------------------------------
-def plan_sequence(tg: TransitionGraph, seq, start, goal=None, via=(), cost="switches", attempts=5, max_leaps=5000):
-    """A verified height-aware plan through the terrain sequence `seq` (planner.planning.terrain)."""
+def plan_sequence(tg: TransitionGraph, seq, start, goal=None, via=(), cost="switches", attempts=5, max_leaps=5000,
+                  transients="rate"):
+    """A verified height-aware plan through the terrain sequence `seq` (planner.planning.terrain).
+
+    transients: "rate" (a switch converges within its leaps at the target's climb rate) or
+    "simulated" (the edge's simulated transient: the height gained or lost until it converges, and
+    its lowest and highest points, so a transient that would descend below the wall change it has
+    passed, or pass the next one before converging, is rejected)."""
+    if transients not in ("rate", "simulated"):
+        raise ModelError(f"unknown transient model '{transients}' (valid: rate, simulated)")
     if seq.parameter != tg.terrain:
         raise ModelError(f"the terrain file varies {seq.parameter}, the graph's terrain is {tg.terrain}")
     tvals = np.asarray(tg.terrains, float)
@@ -290,11 +298,11 @@ def plan_sequence(tg: TransitionGraph, seq, start, goal=None, via=(), cost="swit
             _check_gait(goal, "goal")
     except NoPlan as exc:
         return Plan(False, str(exc), [], [], None, False, {}, [])
-    return _verified(tg, attempts, lambda: _search_sequence(tg, seq, start, goal, via, cost),
+    return _verified(tg, attempts, lambda: _search_sequence(tg, seq, start, goal, via, cost, transients),
                      lambda path, heights: simulate_sequence(tg, seq, path, heights, max_leaps=max_leaps))
 
 
-def _search_sequence(tg, seq, start, goal, via, cost):
+def _search_sequence(tg, seq, start, goal, via, cost, transients="rate"):
     nodes = {n.id: n for n in tg.nodes}
     w = weight_function(tg, cost)
     segs = seq.segments
@@ -313,6 +321,14 @@ def _search_sequence(tg, seq, start, goal, via, cost):
     def need(e, nid):
         return max(int(e.get("leaps") or 1), 1) * rate(nid)
 
+    def transient(e, nid):
+        """(lowest, highest, final) height of the switch's transient relative to where it starts:
+        simulated (graph.simulated_edges), or the leaps to converge at the target's climb rate."""
+        if transients == "simulated" and "transient_rise" in e:
+            return e["transient_low"], e["transient_high"], e["transient_rise"]
+        h = need(e, nid)
+        return min(h, 0.0), max(h, 0.0), h
+
     counter = itertools.count()
     v0 = 1 if via_ids and via_ids[0] == start.id else 0
     heap = [(0.0, 0.0, next(counter), 0, start.id, v0, None)]
@@ -321,6 +337,7 @@ def _search_sequence(tg, seq, start, goal, via, cost):
     best = None
     refused = set()
     too_high = {}        # (from, to, segment) -> (height needed to converge, height left)
+    too_low = {}         # (from, to, segment) -> how far the transient goes below the segment's bottom
     while heap:
         c, used, lid, k, nid, vi, parent = heapq.heappop(heap)
         key = (k, nid, vi)
@@ -340,21 +357,25 @@ def _search_sequence(tg, seq, start, goal, via, cost):
                 refused.add(v)
                 continue
             vj = vi + 1 if vi < len(via_ids) and via_ids[vi] == v else vi
+            low, high, rise = transient(e, v)
             if e["kind"] == "controlled":
-                u_new = used + need(e, v)
-                if u_new <= segs[k].length:
-                    heapq.heappush(heap, (c + wt, u_new, next(counter), k, v, vj, lid))
+                if used + high > segs[k].length:
+                    too_high.setdefault((nid, v, k), (high, segs[k].length - used))
+                elif k > 0 and used + low < 0:
+                    # a descending transient would take the climber back below the wall change it passed
+                    too_low.setdefault((nid, v, k), -(used + low))
                 else:
-                    too_high.setdefault((nid, v, k), (need(e, v), segs[k].length - used))
+                    heapq.heappush(heap, (c + wt, used + rise, next(counter), k, v, vj, lid))
             elif k + 1 < len(segs) and abs(nodes[v].terrain - segs[k + 1].value) <= 1e-9 * max(1, abs(segs[k + 1].value)) \
                     and climbs(nid):
-                u_new = need(e, v)
-                if u_new <= segs[k + 1].length:
-                    heapq.heappush(heap, (c + wt, u_new, next(counter), k + 1, v, vj, lid))
+                if high > segs[k + 1].length:
+                    too_high.setdefault((nid, v, k + 1), (high, segs[k + 1].length))
+                elif low < 0:
+                    too_low.setdefault((nid, v, k + 1), -low)
                 else:
-                    too_high.setdefault((nid, v, k + 1), (u_new, segs[k + 1].length))
+                    heapq.heappush(heap, (c + wt, rise, next(counter), k + 1, v, vj, lid))
     if best is None:
-        reason = _sequence_reason(tg, seq, start, goal, nodes, refused, too_high)
+        reason = _sequence_reason(tg, seq, start, goal, nodes, refused, too_high, too_low)
         raise NoPlan(reason)
     # unwind
     chain = []
@@ -371,7 +392,7 @@ def _search_sequence(tg, seq, start, goal, via, cost):
     return path, heights, best[0]
 
 
-def _sequence_reason(tg, seq, start, goal, nodes, refused, too_high):
+def _sequence_reason(tg, seq, start, goal, nodes, refused, too_high, too_low=None):
     vals = [s.value for s in seq.segments]
     for k in range(len(vals) - 1):
         a, b = vals[k], vals[k + 1]
@@ -385,6 +406,10 @@ def _sequence_reason(tg, seq, start, goal, nodes, refused, too_high):
         (u, v, k), (h_need, h_left) = min(too_high.items(), key=lambda kv: kv[1][0] - kv[1][1])
         extra += (f"; closest: {tg.G.edges[u, v]['kind']} {u} -> {v} needs {h_need:.3f} m to converge, "
                   f"segment {k + 1} leaves {h_left:.3f} m")
+    if too_low:
+        (u, v, k), depth = min(too_low.items(), key=lambda kv: kv[1])
+        extra += (f"; descending transients rejected: {tg.G.edges[u, v]['kind']} {u} -> {v} would drop "
+                  f"{depth:.3f} m below the wall change at the bottom of segment {k + 1}")
     tgt = goal.id if goal is not None else f"the last segment ({tg.terrain} = {fmt(vals[-1])})"
     return (f"no height-aware plan from {start.id} to {tgt}: every route needs a switch that cannot converge "
             f"within the height left in its segment, or a gait that does not climb{extra}")
