@@ -231,9 +231,10 @@ def failure_before(chain: Chain, targets, start) -> float:
 
 
 def propagate(chain: Chain, start, leaps: int) -> np.ndarray:
-    """The (sub-probability) distribution over the states after `leaps` leaps from `start`;
-    its sum is the probability of surviving them."""
-    p = _start_vector(start, chain.n)
+    """The (sub-probability) distribution over the states after `leaps` leaps from `start` (a state,
+    or a vector of weights taken as they are: a sub-probability stays one); its sum is the
+    probability of surviving them."""
+    p = _start_vector(start, chain.n) if np.ndim(start) == 0 else np.array(start, float).ravel()
     QT = chain.Q.T.tocsr()
     for _ in range(int(leaps)):
         p = QT @ p

@@ -122,10 +122,17 @@ class ChainSpec:
         return len(self.cycle)
 
 
+def _rows(entry, idx):
+    """A cycle entry's parameter rows for the runs idx: one vector for all, or one row per run."""
+    a = np.asarray(entry, float)
+    return np.repeat(a[None], len(idx), 0) if a.ndim == 1 else a[idx]
+
+
 def _leap(specs, owner, C, k, rngs, strict_entry):
     """Leap k (1, 2, ...) of runs at chart points C (rows; owner: the spec of each row), with the
     noise of each spec drawn from its own generator: the chart points of the images, NaN rows for
-    failures (a named outcome or an image outside the grid)."""
+    failures (a named outcome or an image outside the grid). A cycle entry may hold one parameter
+    row per run of its spec (in the order of the runs)."""
     model = specs[0].chart.model
     chart0 = specs[0].chart
     S, P0, P1, rows = [], [], [], []
@@ -135,10 +142,11 @@ def _leap(specs, owner, C, k, rngs, strict_entry):
             continue
         j = (k - 1) % spec.period
         Cn = _perturb_points(C[idx], spec.noise, rngs[s])
-        p_leap = np.asarray(spec.cycle[j], float)
-        S.append(spec.chart.lift(Cn, p_leap))
-        P1.append(_perturb_params(model, np.repeat(p_leap[None], len(idx), 0), spec.noise, rngs[s]))
-        P0.append(np.repeat(np.asarray(spec.cycle[j - 1], float)[None], len(idx), 0) if spec.period > 1 else P1[-1])
+        local = np.arange(len(idx)) if np.ndim(spec.cycle[j]) == 2 else idx
+        p_leap = _rows(spec.cycle[j], local)
+        S.append(spec.chart.lift(Cn, p_leap[0]))
+        P1.append(_perturb_params(model, p_leap, spec.noise, rngs[s]))
+        P0.append(_rows(spec.cycle[j - 1], local) if spec.period > 1 else P1[-1])
         rows.append(idx)
     out = np.full(C.shape, np.nan)
     if not rows:
@@ -339,3 +347,27 @@ def _metastable_edges(tg, info, dwell, settle):
                               failure_probability=float(np.clip(1.0 - surv_out, 0.0, 1.0)), margin=None, by_cells=False, by_simulation=None)
                 added.append(f"{m.id} -> {n.id}")
     return added
+
+
+def cycle_metastability(chart: Chart, grid: Grid, cycle, noise: Noise, start_point, samples=20, seed=0, mc_runs=0,
+                        mc_max_leaps=2000, strict_entry=True):
+    """Expected leaps before failure of a control cycle's runs from a section point (an unstable
+    periodic gait's, say): the chain over (cell, leap of the cycle) from the point's cell at leap 0
+    of the cycle, and (mc_runs > 0) Monte Carlo of the true map from the same cell."""
+    t0 = time.perf_counter()
+    spec = ChainSpec(chart, grid, [np.asarray(c, float) for c in cycle], noise, (int(seed), 0))
+    chain = sampled_chains([spec], samples, strict_entry)[0]
+    cell = int(grid.index(chart.into(chart.project(np.atleast_2d(start_point)), grid))[0])
+    if cell < 0:
+        raise ModelError("the start point lies outside the grid's region")
+    out = {"noise": noise.to_dict(), "grid": grid.to_dict(), "samples_per_cell": int(samples),
+           "period_of_controls": spec.period, "start_cell": cell, **chain_summary(chain, cell)}
+    out["chain_seconds"] = round(time.perf_counter() - t0, 3)
+    if mc_runs:
+        mc = monte_carlo_runs([spec], [cell], mc_runs, mc_max_leaps, seed, strict_entry)[0]
+        val = out["expected_leaps"]
+        half = 0.0 if not isinstance(val, float) else out["interval95"][1] - val
+        out["monte_carlo"] = {**mc.to_dict(), "agreement": markov.agreement(
+            float("inf") if val == "inf" else val, half, mc)}
+    out["seconds"] = round(time.perf_counter() - t0, 3)
+    return out
