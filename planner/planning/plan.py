@@ -82,8 +82,8 @@ def weight_function(tg: TransitionGraph, cost: str):
     nodes = {n.id: n for n in tg.nodes}
 
     def w(u, v, e):
-        if e.get("failed"):
-            return None            # networkx: a None weight hides the edge
+        if e.get("failed") or e.get("metastable"):
+            return None            # networkx: a None weight hides the edge (metastable ones: planner.planning.risk)
         leaps = max(int(e.get("leaps") or 1), 1)
         a = nodes[v].attractor
         if cost == "switches":

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..sim.model import ModelError, parse_value
-from .graph import fmt
+from .graph import fmt, node_id
 from .plan import Runner, _sim_result, _verified, _search_sequence, _check_gait, NoPlan, Plan
 from .terrain import Segment, TerrainSequence, tomllib
 
@@ -210,9 +210,10 @@ def discretize(profile: Profile, terrains, step=None) -> TerrainSequence:
     return TerrainSequence(profile.parameter, profile.coordinate, segs, profile.path)
 
 
-def simulate_profile(tg, profile: Profile, path, heights, max_leaps=5000, stall=200):
+def simulate_profile(tg, profile: Profile, path, heights, max_leaps=5000, stall=200, robot=None):
     """Closed loop on the interpolated profile: the terrain parameter is the profile's value at the
-    climber's height every leap, each controller switch fires at its planned height."""
+    climber's height every leap, each controller switch fires at its planned height. robot: other
+    parameter values ({name: value}) of the robot that climbs (planner.planning.robust's samples)."""
     nodes = {n.id: n for n in tg.nodes}
     run = Runner(tg, profile.coordinate)
     cur = nodes[path[0]]
@@ -222,7 +223,7 @@ def simulate_profile(tg, profile: Profile, path, heights, max_leaps=5000, stall=
                 if tg.G.edges[path[i], path[i + 1]]["kind"] == "controlled"]
     ci, controller, edge = 0, cur.controller, f"start node {path[0]}"
     log, best_h, best_leap = [], h, 0
-    base = tg.model.with_params(tg.settings)
+    base = tg.model.with_params({**tg.settings, **(robot or {})})
     for leap in range(1, max_leaps + 1):
         while ci < len(controls) and h >= controls[ci][0] - 1e-12:
             controller = nodes[controls[ci][2]].controller
@@ -234,7 +235,9 @@ def simulate_profile(tg, profile: Profile, path, heights, max_leaps=5000, stall=
         if outcome != "completed":
             return _sim_result(leap, outcome, h - profile.start, log), edge
         s, h = s1, h + dh
-        log.append({"leap": leap, "controller": controller, "terrain": value, "height": h, "point": s.tolist()})
+        near = tg.terrains[int(np.argmin(np.abs(np.asarray(tg.terrains) - value)))]
+        log.append({"leap": leap, "node": node_id(tg.controller, controller, tg.terrain, near), "controller": controller,
+                    "terrain": value, "height": h, "point": s.tolist()})
         if h >= profile.end:
             return _sim_result(leap, "completed", h - profile.start, log), None
         if h > best_h + 1e-9:
@@ -261,5 +264,20 @@ def plan_profile(tg, profile: Profile, start, goal=None, via=(), cost="switches"
     pl = _verified(tg, attempts, lambda: _search_sequence(tg, seq, start, goal, via, cost, transients),
                    lambda path, heights: simulate_profile(tg, profile, path, heights))
     pl.simulation["profile"] = profile.to_dict()
+    pl.run["heights"] = [s["at_height"] for s in pl.switches]
     pl.simulation["segments"] = [{"from": s.start, "to": s.end, "value": s.value} for s in seq.segments]
     return pl
+
+
+def profile_success(tg, profile: Profile, pl, unc, samples=100, seed=0):
+    """A profile plan's success over the sampled robots of an uncertainty set (planner.planning.robust):
+    the closed loop on the interpolated profile once per robot."""
+    from .robust import sample_set
+    from .risk import binomial
+    values = sample_set(unc, samples, seed)
+    heights = [s["at_height"] for s in pl.switches]
+    ok = 0
+    for row in values:
+        sim, bad = simulate_profile(tg, profile, pl.path, heights, robot=dict(zip(unc, row)))
+        ok += bad is None and sim["outcome"] == "completed"
+    return binomial(ok, samples)

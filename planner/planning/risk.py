@@ -190,6 +190,28 @@ def run_schedule(tg, path, noise, runs, rng, params=None, settle=3):
     return alive
 
 
+def schedule_height(tg, path, settle=3):
+    """(outcome, height gained) of the plan's schedule without noise, the nominal robot."""
+    from .leaps import map_rows
+    start = tg.node(path[0])
+    s = np.asarray(start.attractor["points"][0], float)
+    h, prev = 0.0, start
+    for b, L in schedule_of(tg, path, settle):
+        node = tg.node(b)
+        first = prev.params
+        if not (tg.switch == "flight" and prev.terrain == node.terrain):
+            first = node.params
+        for j in range(L):
+            r = map_rows(tg.model, tg.chart.section, s[None], (first if j == 0 else node.params)[None],
+                         node.params[None], strict_entry=tg.strict_entry)
+            c = tg.chart.into(tg.chart.project(r.images), tg.grid)
+            if not r.ok[0] or tg.grid.index(c)[0] < 0:
+                return (r.outcomes[0] if not r.ok[0] else "left_the_grid"), h
+            s, h = r.images[0], h + float(r.rise[0])
+        prev = node
+    return "completed", h
+
+
 def monte_carlo_plan(tg, path, noise, runs=1000, seed=0, settle=3):
     """The plan's success rate by Monte Carlo of the true map through its schedule (module doc)."""
     rng = np.random.default_rng([int(seed), 7])
@@ -212,9 +234,9 @@ def verified_risk_plan(tg, start, goal, via=(), cost="switches", risk_budget=Non
                  "leaps": L} for (a, b), (_n, L) in zip(zip(path, path[1:]), schedule_of(tg, path, settle))]
     sim = {"edges_failure": float(-math.expm1(-r)), "predicted_failure": predicted_failure(tg, path, settle),
            "leaps": int(sum(s["leaps"] for s in switches)), "noise": noise.to_dict()}
-    det = run_schedule(tg, path, Noise(np.zeros(tg.chart.ndim), {}, tuple(tg.chart.keep)), 1,
-                       np.random.default_rng(0), settle=settle)
-    sim["outcome"] = "completed" if det[0] else "failed_without_noise"
+    outcome, height = schedule_height(tg, path, settle)
+    det = [outcome == "completed"]
+    sim.update({"outcome": outcome if det[0] else f"failed_without_noise: {outcome}", "height_gained": height})
     if runs:
         sim["monte_carlo"] = monte_carlo_plan(tg, path, noise, runs, seed, settle)
     verified = bool(det[0]) and (not runs or risk_budget is None or

@@ -219,6 +219,9 @@ def plan_robust(tg, start, goal, via=(), samples=100, seed=0, unc=None, pre=20, 
     res = plan_success(tg, path, unc, samples, seed, pre, settle)
     switches = [{"from": a, "to": b, "kind": tg.G.edges[a, b]["kind"], "at_height": None,
                  "success_probability": tg.G.edges[a, b]["success_probability"]} for a, b in zip(path, path[1:])]
+    from .risk import schedule_height
+    outcome, height = schedule_height(tg, path, settle)
     sim = {"robust": {**res, "edges_product": product, "edges_all_succeed": len(common) / samples,
-                      **tg.stats.get("robust", {})}}
+                      **tg.stats.get("robust", {})}, "outcome": outcome, "height_gained": height,
+           "leaps": int(sum(L for _b, L in schedule_of(tg, path, settle)))}
     return Plan(True, "", path, switches, -math.log(max(product, 1e-300)), res["successes"] > 0, sim, [])
