@@ -10,6 +10,8 @@ import json
 import sys
 import time
 
+from climb import cli_metastable
+
 
 # Exit codes of every command (docs/errors.md is generated from these and the classes below)
 EXIT_OK = 0
@@ -771,11 +773,14 @@ def _graph_from_args(args):
         if name not in valid:
             raise CliError(f"unknown {what} parameter '{name}' for model {m.name} (valid: {', '.join(valid)})")
     grid = parse_grid(args.grid, chart.ndim) if args.grid else (30,) * chart.ndim
-    return build_graph(m, section, controller, terrain,
-                       settings=_settings(args.set), grid_shape=grid,
-                       region=_region(args.region, chart.ndim), maps=args.maps, erosion=args.erosion,
-                       check=args.check, scheduler=args.scheduler, workers=args.workers, cache=args.cache,
-                       keep=keep, ref=args.chart_ref, strict_entry=not args.thesis_contact, passive=args.passive)
+    tg = build_graph(m, section, controller, terrain,
+                     settings=_settings(args.set), grid_shape=grid,
+                     region=_region(args.region, chart.ndim), maps=args.maps, erosion=args.erosion,
+                     check=args.check, scheduler=args.scheduler, workers=args.workers, cache=args.cache,
+                     keep=keep, ref=args.chart_ref, strict_entry=not args.thesis_contact, passive=args.passive,
+                     **cli_metastable.build_options(args))
+    cli_metastable.augment(tg, args, plan=hasattr(args, "risk_budget"))      # issue 18: noise, uncertainty
+    return tg
 
 
 def _graph_plots(tg, folder, plan_path=None):
@@ -810,9 +815,10 @@ def cmd_graph(args):
         if g:
             print(f"  {n['id']:<28} period {g['period']}, max|mu| {g['max_abs_multiplier']:.3f}, "
                   f"climb {g['climb_per_leap'] * 1e3:+.1f} mm/leap, basin {n['basin_cells']} cells "
-                  f"({n['eroded_basin_cells']} eroded), {n['spurious_groups']} spurious group(s)")
+                  f"({n['eroded_basin_cells']} eroded), {n['spurious_groups']} spurious group(s)"
+                  + cli_metastable.print_node(n))
         else:
-            print(f"  {n['id']:<28} no gait: {n['reason']}")
+            print(f"  {n['id']:<28} no gait: {n['reason']}" + cli_metastable.print_node(n))
     line = f"edges: {st['edges_by_cells']} by the cell mapping"
     if "edges_by_simulation" in st:
         line += (f", {st['edges_by_simulation']} by simulation ({st['edges_by_both']} both, "
@@ -820,7 +826,8 @@ def cmd_graph(args):
     print(line)
     for e in d["edges"]:
         mg = "-" if e["margin"] is None else f"{e['margin']:.1f}"
-        print(f"  {e['from']:<28} -> {e['to']:<28} {e['kind']:<10} margin {mg} cells, {e['leaps']} leaps")
+        print(f"  {e['from']:<28} -> {e['to']:<28} {e['kind']:<10} margin {mg} cells, {e['leaps']} leaps"
+              + cli_metastable.print_edge(e))
     for k in ("out", "plots"):
         if k in d:
             print(f"  {k}: {d[k]}")
@@ -834,17 +841,21 @@ def cmd_plan(args):
         tg = load_graph(args.graph)
         if tg.model.name != args.model:
             raise CliError(f"graph file {args.graph} is a graph of {tg.model.name}, not {args.model}")
+        cli_metastable.augment(tg, args, plan=True)
     else:
         if args.terrain_sequence:
-            load_terrain(args.terrain_sequence)     # a bad file fails before any basin is computed
+            cli_metastable.check_terrain_file(args.terrain_sequence)     # a bad file fails before any basin
         tg = _graph_from_args(args)
     start = parse_node(tg, getattr(args, "from"))
     via = [parse_node(tg, v) for v in args.via or []]
     goal = parse_node(tg, args.to) if args.to else None
     seq = None
-    if args.terrain_sequence:
+    pl = cli_metastable.plan(tg, args, start, via, goal)        # issue 18: risk, robust, measured profiles
+    if pl is not None:
+        pass
+    elif args.terrain_sequence:
         seq = load_terrain(args.terrain_sequence, parameter=tg.terrain)
-        pl = plan_sequence(tg, seq, start, goal, via, cost=args.cost)
+        pl = plan_sequence(tg, seq, start, goal, via, cost=args.cost, transients=args.transients)
     else:
         if goal is None:
             raise CliError("--to is needed without --terrain-sequence")
@@ -869,6 +880,8 @@ def cmd_plan(args):
     sim = pl.simulation
     print(f"verified by simulation: {sim['leaps']} leaps, outcome {sim['outcome']}, "
           f"gained {sim['height_gained']:.3f} m")
+    for line in cli_metastable.print_plan(d):
+        print(line)
     for a in pl.attempts:
         print(f"  rejected: {' -> '.join(a['path'])}: edge {a['failed_edge']} fails ({a['outcome']} at leap {a['leap']})")
     for f in d.get("plots", []):
@@ -1061,6 +1074,7 @@ def build_parser():
         s.add_argument("--thesis-contact", action="store_true",
                        help="a stance may begin with the normal force pulling (the thesis's reading)")
         s.add_argument("--json", action="store_true")
+        cli_metastable.add_graph_options(s)
 
     s = sub.add_parser("graph", help="basins and the transition graph over controller x terrain (Ch 6)")
     s.add_argument("model")
@@ -1077,7 +1091,8 @@ def build_parser():
     s.add_argument("--via", action="append", metavar="NAME=V,NAME=V")
     s.add_argument("--to", metavar="NAME=V,NAME=V")
     s.add_argument("--terrain-sequence", metavar="FILE.toml")
-    s.add_argument("--cost", default="switches", choices=("switches", "leaps", "time", "energy", "risk"))
+    s.add_argument("--cost", default="switches", choices=("switches", "leaps", "time", "energy", "risk", "robust"))
+    cli_metastable.add_plan_options(s)
     s.add_argument("--search", default="dijkstra", choices=("dijkstra", "astar"))
     s.add_argument("--plot", metavar="FILE.png", help="the simulated run (graph figures beside it)")
     s.set_defaults(func=cmd_plan)
