@@ -228,6 +228,7 @@ def cmd_run(args):
 
 # Sec 6.4: zeta0_hat = 0.85; the damping is the spec's default drag reading of Eq 5.3 (reproduces Fig 5.6)
 PARKOURBOT_CH6 = {"zeta0_hat": 0.85}
+MAIN_JOB_UNCERTAIN = ("k=525±5%", "m=1.54±3%", "c_zeta=1.54±20%", "c_t=1.54±20%")
 
 
 def _run_plan(out):
@@ -263,6 +264,10 @@ def _run_plan(out):
     sim = pl.simulation
     print(f"  verified by simulation: {sim['leaps']} leaps, outcome {sim['outcome']}, "
           f"height gained {sim['height_gained']:.3f} m")
+    from climb.planner.planning.beyond import sequence_success     # issue 18: a robot a few % off its spec
+    r = sequence_success(tg, seq, pl, MAIN_JOB_UNCERTAIN, samples=100)
+    print(f"  success over {', '.join(MAIN_JOB_UNCERTAIN)} ({r['runs']} robots): {r['rate']:.2f} "
+          f"(Clopper-Pearson 95 % {r['clopper_pearson95'][0]:.2f}-{r['clopper_pearson95'][1]:.2f})")
     figs = _graph_plots(tg, out, pl.path) + [plot_run(tg, pl, os.path.join(out, "parkourbot_plan_run.png"), seq)]
     print("  figures: " + ", ".join(figs))
 

@@ -147,3 +147,23 @@ def test_bad_uncertainty_specifications_are_one_line_errors(parkourbot, items, m
     with pytest.raises(ModelError, match=message) as exc:
         parse_uncertain(items, parkourbot, exclude=("psi0", "d"))
     assert "\n" not in str(exc.value)
+
+
+def test_a_height_aware_plans_success_over_a_set_is_its_closed_loop_per_robot(pk, parkourbot):
+    from climb.planner.planning.beyond import sequence_success
+    from climb.planner.planning.plan import plan_sequence, simulate_sequence
+    from climb.planner.planning.robust import sample_set
+    from climb.planner.planning.terrain import parse_terrain
+    seq = parse_terrain({"parameter": "d", "segment": [{"from": 0.0, "to": 1.2, "value": 0.5167},
+                                                       {"from": 1.2, "to": 4.0, "value": 0.6833}]})
+    a = pk.node("psi0=0.35,d=0.5167")
+    pl = plan_sequence(pk, seq, a)
+    assert pl.found
+    assert sequence_success(pk, seq, pl, ["k=525±0%"], samples=3)["rate"] == 1.0    # the nominal robot
+    items = ["k=525±30%", "c_zeta=1.54±60%"]
+    r = sequence_success(pk, seq, pl, items, samples=12, seed=5)
+    values = sample_set(parse_uncertain(items, parkourbot), 12, 5)
+    heights = [s["at_height"] for s in pl.switches]
+    direct = sum(simulate_sequence(pk, seq, pl.path, heights, robot={"k": k, "c_zeta": c})[1] is None
+                 for k, c in values)
+    assert r["successes"] == direct and r["runs"] == 12

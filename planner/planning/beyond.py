@@ -79,3 +79,19 @@ def _with_robust(tg, pl, uncertain, samples, seed):
 def plan_success_of(tg, pl, uncertain, samples=100, seed=0):
     """A Chapter 6 plan's success over the uncertainty set (added to its simulation)."""
     return _with_robust(tg, pl, uncertain, samples, seed)
+
+
+def sequence_success(tg, seq, pl, uncertain, samples=100, seed=0):
+    """A height-aware plan's success over an uncertainty set (items NAME=VALUE±PCT%): its closed loop
+    through the terrain sequence once per sampled robot, with the binomial interval."""
+    from .plan import simulate_sequence
+    from .risk import binomial
+    from .robust import sample_set
+    unc = parse_uncertain(uncertain, tg.model, exclude=(tg.controller, tg.terrain))
+    values = sample_set(unc, samples, seed)
+    heights = [s["at_height"] for s in pl.switches]
+    ok = 0
+    for row in values:
+        sim, bad = simulate_sequence(tg, seq, pl.path, heights, robot=dict(zip(unc, row)))
+        ok += bad is None and sim["outcome"] == "completed"
+    return {**binomial(ok, samples), "uncertain": {k: {"value": v, "plus_minus": f} for k, (v, f) in unc.items()}}

@@ -415,9 +415,11 @@ def _sequence_reason(tg, seq, start, goal, nodes, refused, too_high, too_low=Non
             f"within the height left in its segment, or a gait that does not climb{extra}")
 
 
-def simulate_sequence(tg, seq, path, heights, max_leaps=5000, stall=200):
+def simulate_sequence(tg, seq, path, heights, max_leaps=5000, stall=200, robot=None):
     """Closed loop over the whole sequence: the terrain follows the climber's height, the plan's
-    controller switches fire at their planned heights."""
+    controller switches fire at their planned heights. robot: other parameter values ({name:
+    value}) of the robot that climbs (planner.planning.robust's samples)."""
+    robot_params = {}
     nodes = {n.id: n for n in tg.nodes}
     run = Runner(tg, seq.coordinate)
     cur = nodes[path[0]]
@@ -443,7 +445,12 @@ def simulate_sequence(tg, seq, path, heights, max_leaps=5000, stall=200):
             return _sim_result(leap - 1, "no_node_for_terrain", h - seq.start, log), last_edge or "no node"
         if node.id in edge_of and edge_of[node.id] != last_edge and tg.G.edges[edge_of[node.id]]["kind"] == "passive":
             last_edge = edge_of[node.id]
-        s1, dh, outcome, _tr = run.leap(s, node.params)
+        p = node.params
+        if robot:
+            p = robot_params.get(node.id)
+            if p is None:
+                p = robot_params[node.id] = tg.model.with_params(robot, base=node.params)
+        s1, dh, outcome, _tr = run.leap(s, p)
         if outcome != "completed":
             return _sim_result(leap, outcome, h - seq.start, log), last_edge or f"start node {path[0]}"
         s, h = s1, h + dh
