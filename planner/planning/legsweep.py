@@ -89,20 +89,26 @@ def _width_at(schedule, leap):
     return d
 
 
-def dead_beat_run(model, p, s0, schedule, leaps, target=None, psi_range=(0.05, 1.3), scan=49):
+def dead_beat_run(model, p, s0, schedule, leaps, target=None, psi_range=(0.05, 1.3), scan=49, band=0.2,
+                  keep_lateral=True):
     """Dead-beat jumping from section point s0 (embedded with p): schedule is [(leap, d), ...]
     (the wall width from that leap on); target: the apex height to hold (default: the first
-    flight's). Every leap's touch-down angle is the controller's choice."""
+    flight's). Every leap's touch-down angle is the controller's choice, within `band` rad of the
+    previous one (a leg that cannot swing arbitrarily far in one flight: where the target needs
+    more, the leap is saturated and the next one catches up). Of several angles that meet the target
+    it takes the one whose next lateral speed is nearest the first one's (keep_lateral; else nearest
+    the present one): a height-only dead-beat leaves the lateral speed to itself."""
     section = Section(model, "touchdown")
     g = float(p[model.param_names.index("g")])
     prev = np.asarray(p, float)      # s0's embedding: p's own leg (a sweep gait's point keeps its angle)
     s = np.asarray(s0, float)
     run = Run()
     h = 0.0
-    cands = np.linspace(psi_range[0], psi_range[1], scan)
-    psi_prev = float(p[model.param_names.index("psi0")])
+    psi_prev = float(p[model.param_names.index("psi0")] - p[model.param_names.index("sweep")] * s[1])
+    x_ref = float(s[section.state_names.index("x_dot")]) if keep_lateral else None
     for k in range(leaps):
         d = _width_at(schedule, k)
+        cands = np.linspace(max(psi_range[0], psi_prev - band), min(psi_range[1], psi_prev + band), scan)
         rows = np.array([_row(model, prev, psi0=c, sweep=0.0, d=d) for c in cands])
         apex, first = apex_after(model, section, s, prev, rows, g)
         if target is None:
@@ -119,7 +125,7 @@ def dead_beat_run(model, p, s0, schedule, leaps, target=None, psi_range=(0.05, 1
         if not np.any(ok):
             run.outcome = first.outcomes[0] if first.outcomes else "failed"
             return run
-        root, sat = _pick_root(model, section, s, prev, d, g, h, target, cands, f, psi_prev)
+        root, sat = _pick_root(model, section, s, prev, d, g, h, target, cands, f, psi_prev, x_ref)
         row = _row(model, prev, psi0=root, sweep=0.0, d=d)
         r = map_rows(model, section, s[None], _start_row(model, prev, row), row[None])
         if not r.ok[0]:
@@ -138,7 +144,7 @@ def dead_beat_run(model, p, s0, schedule, leaps, target=None, psi_range=(0.05, 1
     return run
 
 
-def _pick_root(model, section, s, prev, d, g, h, target, cands, f, psi_prev):
+def _pick_root(model, section, s, prev, d, g, h, target, cands, f, psi_prev, x_ref=None):
     """The candidate angle whose next apex meets the target: of the sign changes (refined by
     brentq) the one that changes the lateral speed least (the zero dynamics of a height-only
     dead-beat: the lateral speed is left to the stance), else the closest candidate (saturated)."""
@@ -156,7 +162,7 @@ def _pick_root(model, section, s, prev, d, g, h, target, cands, f, psi_prev):
     rows = np.array([_row(model, prev, psi0=c, sweep=0.0, d=d) for c in roots])
     r = map_rows(model, section, np.repeat(np.asarray(s)[None], len(roots), 0),
                  np.array([_start_row(model, prev, q) for q in rows]), rows, heights=False)
-    change = np.where(r.ok, np.abs(r.images[:, ix] - s[ix]), np.inf)
+    change = np.where(r.ok, np.abs(r.images[:, ix] - (s[ix] if x_ref is None else x_ref)), np.inf)
     return roots[int(np.argmin(change))], False
 
 

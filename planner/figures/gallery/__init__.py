@@ -15,7 +15,7 @@ from . import dsac, dtar, parkourbot
 
 ENTRIES = ("dsac_omega", "dsac_inertia", "dsac_gamma", "dsac_amplitude", "dsac_sweep", "dsac_spectra", "dsac_limping",
            "dsac_prototype", "parkourbot_fig56", "parkourbot_energy", "parkourbot_height_control",
-           "dtar_readings")
+           "parkourbot_leg_sweep", "parkourbot_metastable", "dtar_readings")
 _MODULES = {"dsac": dsac, "parkourbot": parkourbot, "dtar": dtar}   # an entry's module is its name's prefix
 
 

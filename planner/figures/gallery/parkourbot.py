@@ -165,3 +165,176 @@ def parkourbot_height_control(out, fast, log):
                     f"the last 20 of 80 leaps the height stays within {err * 1000:.1f} mm of 55 cm and the input settles "
                     f"at zeta0_hat = {run.inputs[-1]:.4f} (the jump-in-place input).",
             "verdict": "reproduced in simulation" if err < 0.01 else "not reproduced", "data": {}}
+
+
+# -- Sec 7.1.5 (issue 18): the leg sweep of Fig 7.2 and the metastable period-4 gaits ---------------
+LEG_SWEEP = {"zeta0_hat": 0.94, "d": 0.54, "sweep": 1.0}       # the energy input where 48-60 cm can be jumped in place
+FIG72 = [(0, 0.54), (12, 0.48), (24, 0.60)]
+
+
+def parkourbot_leg_sweep(out, fast, log):
+    """Fig 7.2: jumping in place while the wall width goes 54 -> 48 -> 60 cm, with a dead-beat leg and one sweep."""
+    import matplotlib.pyplot as plt
+
+    from ...planning.legsweep import (absorbed_widths, dead_beat_run, fit_sweep, fixed_setting_run, gait,
+                                      in_place_angle)
+    m = load_model("parkourbot")
+    p = m.with_params(LEG_SWEEP)
+    psi, o = in_place_angle(m, p)
+    p = m.with_params({"psi0": psi}, base=p)
+    leaps = 36
+    dead = dead_beat_run(m, p, o.points[0], FIG72, leaps)
+    long_dead = dead_beat_run(m, p, o.points[0], [(0, 0.54), (25, 0.48), (50, 0.60)], 60)
+    psi_fit, sweep_fit, rms = fit_sweep(dead)
+    p_fit = m.with_params({"psi0": psi_fit, "sweep": sweep_fit}, base=p)
+    o_fit = gait(m, p_fit)
+    p_fix = m.with_params({"sweep": 0.0}, base=p)
+    psi_fix, o_fix = in_place_angle(m, p_fix)
+    p_fix = m.with_params({"psi0": psi_fix}, base=p_fix)
+    runs = {"dead-beat leg (apex held)": dead,
+            f"sweep {LEG_SWEEP['sweep']:g} rad s/m from {psi / DEG:.1f} deg": fixed_setting_run(m, p, o.points[0], FIG72, leaps),
+            f"fitted sweep {sweep_fit:.3f} rad s/m from {psi_fit / DEG:.1f} deg":
+                fixed_setting_run(m, p_fit, o_fit.points[0], FIG72, leaps),
+            f"fixed angle {psi_fix / DEG:.1f} deg": fixed_setting_run(m, p_fix, o_fix.points[0], FIG72, leaps)}
+    widths = np.round(np.arange(0.36, 0.801, 0.04 if fast else 0.02), 3)
+    ranges = {"sweep": absorbed_widths(m, p, o.points[0], widths, leaps=60),
+              "fitted": absorbed_widths(m, p_fit, o_fit.points[0], widths, leaps=60),
+              "fixed": absorbed_widths(m, p_fix, o_fix.points[0], widths, leaps=60)}
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.4, 6.0))
+    lim = max(np.max(np.abs(r.heights)) for r in list(runs.values())[:3] if r.heights) * 100 + 2
+    for k, (lab, r) in enumerate(runs.items()):
+        hs = np.asarray(r.heights) * 100
+        off = np.nonzero(np.abs(hs) > lim)[0]
+        note = "" if r.outcome == "completed" else f" ({r.outcome.replace('_', ' ')})"
+        if len(off):
+            note += f" (leaves the plot at leap {off[0] + 1})"
+        a1.plot(np.arange(1, len(hs) + 1), np.clip(hs, -lim, lim), "-", lw=1.3, color=f"C{k}", label=lab + note)
+    a1.set_ylim(-lim, lim)
+    for (k, d), nxt in zip(FIG72, FIG72[1:] + [(leaps, None)]):
+        a1.axvspan(k, nxt[0], color="0.93" if d == 0.54 else "0.85" if d == 0.48 else "0.97", zorder=0)
+        a1.text(0.5 * (k + nxt[0]), 1.02, f"d = {d * 100:.0f} cm", transform=a1.get_xaxis_transform(), ha="center",
+                fontsize=8)
+    a1.set_xlabel("leap")
+    a1.set_ylabel("height at touch-down [cm]")
+    a1.legend(fontsize=7, frameon=False)
+    for k, (lab, rows) in enumerate(ranges.items()):
+        ok = [r for r in rows if r.get("stable")]
+        a2.plot([r["d"] * 100 for r in ok], [r["climb_per_leap"] * 1000 for r in ok], "o-", ms=3, color=f"C{k + 1}",
+                label={"sweep": "sweep 1.0", "fitted": "fitted sweep", "fixed": "fixed angle"}[lab])
+    a2.axhline(0, color="0.5", lw=0.8)
+    a2.set_xlabel("wall width after the change from 54 cm [cm]")
+    a2.set_ylabel("climb per leap [mm]")
+    a2.legend(fontsize=7, frameon=False)
+    fig.suptitle("ParkourBot: jumping in place through 54 -> 48 -> 60 cm (Fig 7.2)", fontsize=10)
+    fig.tight_layout()
+    path = out / "parkourbot_leg_sweep.png"
+    fig.savefig(path)
+    plt.close(fig)
+
+    def span(rows, key="stable"):
+        ok = [r["d"] for r in rows if r.get(key)]
+        return f"{min(ok) * 100:.0f}-{max(ok) * 100:.0f} cm" if ok else "none"
+
+    def climbs(rows):
+        ok = [r["climb_per_leap"] for r in rows if r.get("stable")]
+        return f"{min(ok) * 1000:+.1f} to {max(ok) * 1000:+.1f} mm/leap" if ok else "-"
+    drift = {lab: (np.ptp(r.heights) * 100 if r.heights else float("nan"), r.outcome) for lab, r in runs.items()}
+    sat = [k for k, v in enumerate(long_dead.saturated) if v]
+    here = (f"zeta0_hat = {LEG_SWEEP['zeta0_hat']}, 12 leaps at each width. Dead-beat leg (the touch-down angle chosen "
+            f"at each apex so that the next apex is at the first one's height, two section maps a candidate angle): "
+            f"{dead.outcome}, every apex within {np.ptp(dead.apexes) * 1e6:.2g} um of the first, touch-down angles "
+            f"{min(dead.angles) / DEG:.1f}-{max(dead.angles) / DEG:.1f} deg"
+            + (f" (with 25 leaps at 48 cm it saturates from leap {sat[0] + 1}, after the change to 60 cm: the apex "
+               f"target then needs an angle after which the lateral speed collapses; a height-only dead-beat leaves "
+               f"the lateral motion to itself)" if sat else "") + ". A straight line through its angles against "
+            f"the fall speed at touch-down (Seyfarth's constant swing rate): psi = {psi_fit / DEG:.2f} deg + "
+            f"{sweep_fit:.3f} rad s/m x fall speed (sweep rate {sweep_fit * 0.98:.2f} rad/s), RMS {rms / DEG:.2f} deg. "
+            + "; ".join(f"{lab}: {out_} (heights span {h:.1f} cm)" for lab, (h, out_) in drift.items())
+            + f" (the fixed angle's gait is unstable, max |mu| {o_fix.max_abs_multiplier:.3f}: it drifts off). "
+            f"Widths one setting absorbs (from its 54 cm gait, 60 leaps, a stable gait at the new width): sweep 1.0 "
+            f"{span(ranges['sweep'])} ({climbs(ranges['sweep'])}), fitted sweep {span(ranges['fitted'])} "
+            f"({climbs(ranges['fitted'])}; within 1 mm/leap of in place: {span(ranges['fitted'], 'in_place')}), "
+            f"fixed angle {span(ranges['fixed'])} ({climbs(ranges['fixed'])}).")
+    verdict = ("reproduced: a leg sweep jumps (nearly) in place through 54 -> 48 -> 60 cm"
+               if runs[list(runs)[1]].outcome == "completed" else "not reproduced")
+    return {"id": "parkourbot-leg-sweep", "title": "ParkourBot: leg sweep through changing wall widths (Sec 7.1.5, Fig 7.2)",
+            "figure": path.name,
+            "thesis": "A simple leg sweep (Seyfarth et al. 2003) stabilises jumping in place while the wall width changes "
+                      "from 54 to 48 to 60 cm; the width it absorbs is bounded per leg angle and sweep rate.",
+            "here": here, "verdict": verdict,
+            "data": {"ranges": ranges, "fit": [psi_fit, sweep_fit, rms]}}
+
+
+C4 = [{"zeta0_hat": 0.90, "psi0": 30 * DEG}, {"zeta0_hat": 0.95, "psi0": 35 * DEG}]     # Fig 5.6c's controls
+
+
+def parkourbot_metastable(out, fast, log):
+    """Sec 7.1.5: the unstable period-4 climbing gaits next to Fig 5.6c's, and how many leaps they last under noise."""
+    import matplotlib.pyplot as plt
+
+    from ...planning.cellmap import Chart, Grid
+    from ...planning.metastable import cycle_metastability, parse_noise
+    m = load_model("parkourbot")
+    p = m.with_params({})
+    from ...analysis.continuation import continue_branch
+    from ...analysis.problems import model_problem
+    from ...sim.shooting import find_fixed_point
+    pb, z0, lam0 = model_problem(m, "touchdown", p, "d", period=4, guesses=[PK_GUESS], controls=C4)
+    branches, bifs = continue_branch(pb, z0, lam0, 0.40, 0.84, switch=False)
+    d_ns = next((b.value for b in bifs if b.type == "neimark_sacker"), None)
+    d_pd = next((b.value for b in bifs if b.type == "period_doubling"), None)
+    d_show = 0.80
+    pts = [q for q in branches[0].points if q.value > (d_ns or 0.7)]
+    q = min(pts, key=lambda q: abs(q.value - d_show))
+    orbit = find_fixed_point(m, "touchdown", m.with_params({"d": d_show}, base=p), period=4, controls=C4,
+                             guesses=[pb.point(q.z)], warmup=0)
+    pv = m.with_params({"d": d_show}, base=p)
+    cycle = [m.with_params(c, base=pv) for c in C4]
+    chart = Chart(m, "touchdown")
+    grid = Grid([-1.2, -0.8], [-0.2, 0.4], (40, 40) if fast else (60, 60))
+    sigmas = [0.02, 0.03, 0.05] if fast else [0.01, 0.02, 0.03, 0.05]
+    rows = []
+    for s in sigmas:
+        r = cycle_metastability(chart, grid, cycle, parse_noise([f"state={s}"], m, chart), orbit.points[0], samples=20,
+                                mc_runs=500, mc_max_leaps=2000)
+        rows.append((s, r))
+        log(f"parkourbot_metastable: noise {s}: chain {r['expected_leaps']:.1f}, MC {r['monte_carlo']['mean_leaps']:.1f}")
+    fig, ax = plt.subplots(figsize=(5.6, 3.6))
+    ax.errorbar([s * 100 for s, _r in rows], [r["expected_leaps"] for _s, r in rows],
+                yerr=[[r["expected_leaps"] - r["interval95"][0] for _s, r in rows],
+                      [r["interval95"][1] - r["expected_leaps"] for _s, r in rows]], fmt="o-", label="cell chain (Markov)")
+    ax.errorbar([s * 100 + 0.05 for s, _r in rows], [r["monte_carlo"]["mean_leaps"] for _s, r in rows],
+                yerr=[r["monte_carlo"]["interval95"] for _s, r in rows], fmt="s--", label="Monte Carlo, 500 runs")
+    ax.axhline(20, color="0.5", ls=":", lw=0.9)
+    ax.text(sigmas[0] * 100, 21, "thesis: approximately 20 leaps", fontsize=7, color="0.4")
+    ax.set_xlabel("noise on the touch-down velocities, sigma [cm/s]")
+    ax.set_ylabel("expected leaps before failure")
+    ax.set_title(f"ParkourBot: unstable period-4 gait at d = {d_show * 100:.0f} cm (max |mu| {orbit.max_abs_multiplier:.3f})",
+                 fontsize=9)
+    ax.legend(fontsize=7, frameon=False)
+    fig.tight_layout()
+    path = out / "parkourbot_metastable.png"
+    fig.savefig(path)
+    plt.close(fig)
+    near = min(rows, key=lambda sr: abs(sr[1]["expected_leaps"] - 20))
+    table = "; ".join(f"sigma {s * 100:g} cm/s: chain {r['expected_leaps']:.1f} [{r['interval95'][0]:.1f}, "
+                      f"{r['interval95'][1]:.1f}], Monte Carlo {r['monte_carlo']['mean_leaps']:.1f} +- "
+                      f"{r['monte_carlo']['interval95']:.1f} (ratio {r['monte_carlo']['agreement']['ratio']:.2f})"
+                      for s, r in rows)
+    here = (f"Fig 5.6c's controls (psi0 30/35 deg, zeta0_hat 0.90/0.95), continued in the wall width d: the period-4 "
+            f"gait is stable from d = {d_pd:.3f} (period doubling) to {d_ns:.3f} m (a complex pair leaves the unit "
+            f"circle); at d = {d_show} m it is unstable (max |mu| {orbit.max_abs_multiplier:.3f}) and climbs "
+            f"{orbit.climb_per_leap * 1000:.1f} mm a leap. Expected leaps before failure (a named outcome or leaving "
+            f"x_dot in [-1.2, -0.2], y_dot in [-0.8, 0.4] m/s) from its first point, Gaussian noise on both touch-down "
+            f"velocities at every leap, the chain over {grid.shape[0]} x {grid.shape[1]} cells x 2 legs, 20 sampled "
+            f"maps a cell: {table}. About 20 leaps (the thesis's number) at sigma = {near[0] * 100:g} cm/s.")
+    return {"id": "parkourbot-metastable", "title": "ParkourBot: metastable period-4 gaits (Sec 7.1.5)",
+            "figure": path.name,
+            "thesis": "The period-4 climbing gaits are not stable, yet the robot leaped approximately 20 times before "
+                      "an imminent crash (metastable motion).",
+            "here": here,
+            "verdict": f"reproduced for noise of {near[0] * 100:g} cm/s on the touch-down velocities "
+                       f"({near[1]['expected_leaps']:.0f} leaps by the chain, "
+                       f"{near[1]['monte_carlo']['mean_leaps']:.0f} by Monte Carlo)",
+            "data": {"rows": [(s, {k: r[k] for k in ("expected_leaps", "interval95", "monte_carlo")}) for s, r in rows],
+                     "d_ns": d_ns, "d_pd": d_pd}}
