@@ -865,6 +865,7 @@ def cmd_plan(args):
         if goal is None:
             raise CliError("--to is needed without --terrain-sequence")
         pl = plan(tg, start, goal, via, cost=args.cost, method=args.search)
+    cli_metastable.after_plan(tg, args, pl, seq)          # issue 18: success over --uncertain
     d = pl.to_dict(tg.model.name)
     if args.plot and pl.found:
         import os

@@ -84,6 +84,17 @@ def plan(tg, args, start, via, goal):
                        transients=args.transients, uncertain=args.uncertain, samples=args.samples)
 
 
+def after_plan(tg, args, pl, seq):
+    """A Chapter 6 plan's success over --uncertain (a plan of this module's has its own)."""
+    if not args.uncertain or not pl.found or "robust" in pl.simulation:
+        return
+    from climb.planner.planning.beyond import plan_success_of, sequence_success
+    if seq is not None:
+        pl.simulation["robust"] = sequence_success(tg, seq, pl, args.uncertain, args.samples, args.seed)
+    else:
+        plan_success_of(tg, pl, args.uncertain, args.samples, args.seed)
+
+
 def print_node(n):
     m = n.get("metastability")
     if not m:
