@@ -77,3 +77,22 @@ def test_a_plan_climbs_the_measured_profile_on_its_interpolated_widths(parkourbo
 def test_the_shipped_profile_reads(tmp_path):
     p = load_profile(ROOT / "planner/terrains/parkourbot_measured_wall.csv", "d")
     assert p.resolution == 0.05 and len(p.at) == 181 and 0.35 < p.values.min() < p.values.max() < 0.7
+
+
+def test_the_dtar_climbs_a_measured_tube_until_its_gait_stops(tmp_path):
+    from climb.modelgen.dtar import climb_rate
+    from climb.planner.planning.profile import dtar_climb
+    good = load_profile(_write(tmp_path, "t.csv", "# resolution = 0.01\nheight,d_wall\n0,0.0133\n0.5,0.0135\n1.0,0.0134\n"))
+    r = dtar_climb(good)
+    assert r["climbs"] and r["reached"] == 1.0
+    # the time: the integral of dh / V(d_wall(h)) (Eq 4.13), here by a fine midpoint sum
+    hh = np.linspace(0, 1, 4001)
+    mid = 0.5 * (hh[1:] + hh[:-1])
+    t = np.sum(np.diff(hh) / np.array([climb_rate({"d_wall": float(np.interp(x, [0, 0.5, 1], [0.0133, 0.0135, 0.0134]))})
+                                        for x in mid]))
+    assert r["time"] == pytest.approx(t, rel=1e-3)
+    wide = load_profile(_write(tmp_path, "w.csv", "# resolution = 0.01\nheight,d_wall\n0,0.0133\n1.0,0.0140\n"))
+    r = dtar_climb(wide)
+    assert not r["climbs"] and 0.5 < r["reached"] < 0.7 and "wedged" in r["reason"]
+    with pytest.raises(ModelError, match="varies d_wall"):
+        dtar_climb(load_profile(_write(tmp_path, "p.csv", CSV)))

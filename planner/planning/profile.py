@@ -281,3 +281,26 @@ def profile_success(tg, profile: Profile, pl, unc, samples=100, seed=0):
         sim, bad = simulate_profile(tg, profile, pl.path, heights, robot=dict(zip(unc, row)))
         ok += bad is None and sim["outcome"] == "completed"
     return binomial(ok, samples)
+
+
+def dtar_climb(profile: Profile, settings=None):
+    """The DTAR up a measured tube (the profile's parameter: its tube width d_wall): the Chapter 4
+    conditions (modelgen.dtar.analyse: rotation, jamming, the gait's geometry) at every point of
+    the interpolated profile at its resolution, the climb rate of Eq 4.13 there, and the time to
+    climb it, or the height where the gait stops and why."""
+    from climb.modelgen.dtar import analyse
+    if profile.parameter != "d_wall":
+        raise ModelError(f"a DTAR tube profile varies d_wall, this one {profile.parameter}")
+    h = np.round(np.arange(profile.start, profile.end, profile.resolution), 9)
+    h = np.append(h[h < profile.end], profile.end)
+    rates, t = [], 0.0
+    for k, hk in enumerate(h):
+        a = analyse({**(settings or {}), "d_wall": profile.value_at(hk)})
+        if not a["gait_holds"] or not a["climb_rate"]:
+            return {"climbs": False, "reached": float(hk), "time": t, "reason": a["reason"],
+                    "d_wall": profile.value_at(hk), "rates": rates, "profile": profile.to_dict()}
+        rates.append(float(a["climb_rate"]))
+        if k:
+            t += (hk - h[k - 1]) * 0.5 * (1 / rates[-1] + 1 / rates[-2])
+    return {"climbs": True, "reached": float(h[-1]), "time": t, "reason": None, "rates": rates,
+            "mean_rate": (h[-1] - h[0]) / t if t > 0 else None, "profile": profile.to_dict()}
