@@ -288,9 +288,19 @@ def graph_metastability(tg, noise: Noise, samples=20, seed=0, mc_runs=0, mc_max_
         starts.append(start)
     if mc_runs:
         pick = [k for k, n in enumerate(tg.nodes) if mc_nodes is None or n.id in mc_nodes]
-        mcs = monte_carlo_runs([specs[k] for k in pick], [starts[k] for k in pick], mc_runs, mc_max_leaps, seed,
-                               tg.strict_entry)
-        for n, mc in zip([tg.nodes[k] for k in pick], mcs):
+        # each node's leap limit: 20 times the chain's estimate (at least 100), 200 where the chain
+        # says it lasts forever (Monte Carlo can then only confirm no failure), at most mc_max_leaps
+        caps = {}
+        for k in pick:
+            e = info[tg.nodes[k].id][0]["expected_leaps"]
+            cap = 200 if e == "inf" else max(100, int(20 * e))
+            caps.setdefault(min(int(mc_max_leaps), cap), []).append(k)
+        results = {}
+        for cap, ks in caps.items():
+            for k, mc in zip(ks, monte_carlo_runs([specs[k] for k in ks], [starts[k] for k in ks], mc_runs, cap, seed,
+                                                  tg.strict_entry)):
+                results[k] = mc
+        for n, mc in ((tg.nodes[k], results[k]) for k in pick):
             d, _c, _s = info[n.id]
             val = d["expected_leaps"]
             half = 0.0 if not isinstance(val, float) else (d["interval95"][1] - val)

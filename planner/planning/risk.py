@@ -70,9 +70,9 @@ def plan_risk(tg, start, goal, via=(), cost="switches", risk_budget=None):
         raise ModelError("the graph has no failure probabilities: build it with a noise model (--noise)")
     if risk_budget is not None and not (0.0 < float(risk_budget) < 1.0):
         raise ModelError(f"--risk-budget is a failure probability between 0 and 1, got {risk_budget}")
-    for i, n in enumerate([start, *via, goal]):
-        _check_gait(n, "start" if i == 0 else "goal" if i == len(via) + 1 else "via") if i in (0, len(via) + 1) \
-            else None
+    # the ends need gaits; a waypoint may be a metastable node
+    _check_gait(start, "start")
+    _check_gait(goal, "goal")
     allow = risk_budget is not None
     w = _weights(tg, cost, allow)
     budget = math.inf if risk_budget is None else risk_of(risk_budget)
@@ -165,6 +165,7 @@ def run_schedule(tg, path, noise, runs, rng, params=None, settle=3):
     sched = schedule_of(tg, path, settle)
     start = tg.node(path[0])
     C = np.repeat(tg.chart.into(np.asarray(start.attractor["chart_points"], float)[:1], tg.grid), runs, 0)
+    # (noise is applied inside each leap; the runs share one generator, drawn in their order)
     alive = np.ones(runs, bool)
     prev = start
     for b, L in sched:
