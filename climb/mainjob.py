@@ -77,6 +77,10 @@ def gait_rows(out: str, log=_stderr) -> list:
     return rows
 
 
+# issue 18: the plan's success over a robot a few percent off its spec
+MAIN_JOB_UNCERTAIN = ("k=525±5%", "m=1.54±3%", "c_zeta=1.54±20%", "c_t=1.54±20%")
+
+
 def known_terrain_plan(out: str) -> list:
     """The main job's ending (issue 9), as lines: a verified ParkourBot plan for the known terrain
     sequence planner/terrains/parkourbot_narrowing.toml (d = 0.5167 m to 1.2 m, then 0.35 m),
@@ -107,6 +111,10 @@ def known_terrain_plan(out: str) -> list:
     sim = pl.simulation
     lines.append(f"  verified by simulation: {sim['leaps']} leaps, outcome {sim['outcome']}, "
                  f"height gained {sim['height_gained']:.3f} m")
+    from climb.planner.planning.beyond import sequence_success     # issue 18: a robot a few % off its spec
+    r = sequence_success(tg, seq, pl, MAIN_JOB_UNCERTAIN, samples=100)
+    lines.append(f"  success over {', '.join(MAIN_JOB_UNCERTAIN)} ({r['runs']} robots): {r['rate']:.2f} "
+                 f"(Clopper-Pearson 95 % {r['clopper_pearson95'][0]:.2f}-{r['clopper_pearson95'][1]:.2f})")
     figs = plot_graph_figures(tg, out, pl.path) + [plot_run(tg, pl, os.path.join(out, "parkourbot_plan_run.png"), seq)]
     return lines + ["  figures: " + ", ".join(figs)]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import analysis, animate, audit, dtar, export, models, orbits, planning, run
+from . import analysis, animate, audit, dtar, export, metastable, models, orbits, planning, run
 from .errors import EXIT_BAD_INPUT, one_line
 from .options import (add_graph_options, add_json, add_leaps, add_orbit_options, add_param, add_period, add_plot,
                       add_models, add_range, add_set, add_thesis_contact, add_tolerances, nonnegative_float, positive_float,
@@ -153,6 +153,7 @@ def build_parser():
     s = sub.add_parser("graph", help="basins and the transition graph over controller x terrain (Ch 6)")
     s.add_argument("model")
     add_graph_options(s, True)
+    metastable.add_graph_options(s)
     s.add_argument("--out", metavar="FILE.json|FILE.graphml")
     add_plot(s, "DIR", help="basin mosaic and graph figures")
     s.set_defaults(func=planning.cmd_graph)
@@ -161,11 +162,13 @@ def build_parser():
     s.add_argument("model")
     s.add_argument("--graph", metavar="FILE.json", help="a graph written by climb graph --out")
     add_graph_options(s, False)
+    metastable.add_graph_options(s)
     s.add_argument("--from", required=True, metavar="NAME=V,NAME=V")
     s.add_argument("--via", action="append", metavar="NAME=V,NAME=V")
     s.add_argument("--to", metavar="NAME=V,NAME=V")
-    s.add_argument("--terrain-sequence", metavar="FILE.toml")
-    s.add_argument("--cost", default="switches", choices=("switches", "leaps", "time", "energy", "risk"))
+    s.add_argument("--terrain-sequence", metavar="FILE.toml|PROFILE.csv")
+    s.add_argument("--cost", default="switches", choices=("switches", "leaps", "time", "energy", "risk", "robust"))
+    metastable.add_plan_options(s)
     s.add_argument("--search", default="dijkstra", choices=("dijkstra", "astar"))
     add_plot(s, help="the simulated run (graph figures beside it)")
     s.set_defaults(func=planning.cmd_plan)

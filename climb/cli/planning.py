@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 
+from . import metastable
 from .errors import CliError
 from .output import emit_json
 
@@ -16,13 +17,15 @@ def _graph_options(args):
     return dict(controller=args.controller, terrain=args.terrain, settings=parse_settings(args.set),
                 section=args.section, chart=args.chart, chart_ref=args.chart_ref, grid=args.grid, region=args.region,
                 maps=args.maps, erosion=args.erosion, check=args.check, scheduler=args.scheduler,
-                workers=args.workers, cache=args.cache, strict_entry=not args.thesis_contact, passive=args.passive)
+                workers=args.workers, cache=args.cache, strict_entry=not args.thesis_contact, passive=args.passive,
+                **metastable.build_options(args))
 
 
 def cmd_graph(args):
     from climb.planner.figures.planning import plot_graph_figures
     from climb.planner.planning.plan import graph_from_options
     tg = graph_from_options(args.model, models=args.models, **_graph_options(args))
+    metastable.augment(tg, args)                  # issue 18: noise, uncertainty
     d = tg.to_dict()
     if args.out:
         tg.write(args.out)
@@ -45,9 +48,10 @@ def cmd_graph(args):
         if g:
             print(f"  {n['id']:<28} period {g['period']}, max|mu| {g['max_abs_multiplier']:.3f}, "
                   f"climb {g['climb_per_leap'] * 1e3:+.1f} mm/leap, basin {n['basin_cells']} cells "
-                  f"({n['eroded_basin_cells']} eroded), {n['spurious_groups']} spurious group(s)")
+                  f"({n['eroded_basin_cells']} eroded), {n['spurious_groups']} spurious group(s)"
+                  + metastable.print_node(n))
         else:
-            print(f"  {n['id']:<28} no gait: {n['reason']}")
+            print(f"  {n['id']:<28} no gait: {n['reason']}" + metastable.print_node(n))
     line = f"edges: {st['edges_by_cells']} by the cell mapping"
     if "edges_by_simulation" in st:
         line += (f", {st['edges_by_simulation']} by simulation ({st['edges_by_both']} both, "
@@ -55,7 +59,8 @@ def cmd_graph(args):
     print(line)
     for e in d["edges"]:
         mg = "-" if e["margin"] is None else f"{e['margin']:.1f}"
-        print(f"  {e['from']:<28} -> {e['to']:<28} {e['kind']:<10} margin {mg} cells, {e['leaps']} leaps")
+        print(f"  {e['from']:<28} -> {e['to']:<28} {e['kind']:<10} margin {mg} cells, {e['leaps']} leaps"
+              + metastable.print_edge(e))
     for k in ("out", "plots"):
         if k in d:
             print(f"  {k}: {d[k]}")
@@ -68,7 +73,11 @@ def cmd_plan(args):
     tg, pl, seq = plan_from_options(args.model, getattr(args, "from"), args.to, args.via, graph_file=args.graph,
                                     graph_options=None if args.graph else _graph_options(args),
                                     terrain_sequence=args.terrain_sequence, cost=args.cost, search=args.search,
-                                    models=args.models)
+                                    models=args.models, transients=args.transients,
+                                    prepare=lambda tg: metastable.augment(tg, args, plan=True),
+                                    planner=lambda tg, start, via, goal: metastable.plan(tg, args, start, via, goal),
+                                    check_terrain=metastable.check_terrain_file)
+    metastable.after_plan(tg, args, pl, seq)      # issue 18: success over --uncertain
     d = pl.to_dict(tg.model.name)
     if args.plot and pl.found:
         from climb.planner.figures.planning import plot_graph_figures, plot_run
@@ -87,6 +96,8 @@ def cmd_plan(args):
     sim = pl.simulation
     print(f"verified by simulation: {sim['leaps']} leaps, outcome {sim['outcome']}, "
           f"gained {sim['height_gained']:.3f} m")
+    for line in metastable.print_plan(d):
+        print(line)
     for a in pl.attempts:
         print(f"  rejected: {' -> '.join(a['path'])}: edge {a['failed_edge']} fails ({a['outcome']} at leap {a['leap']})")
     for f in d.get("plots", []):

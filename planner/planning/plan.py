@@ -90,8 +90,8 @@ def weight_function(tg: TransitionGraph, cost: str):
     nodes = {n.id: n for n in tg.nodes}
 
     def w(u, v, e):
-        if e.get("failed"):
-            return None            # networkx: a None weight hides the edge
+        if e.get("failed") or e.get("metastable"):
+            return None            # networkx: a None weight hides the edge (metastable ones: planner.planning.risk)
         leaps = max(int(e.get("leaps") or 1), 1)
         a = nodes[v].attractor
         if cost == "switches":
@@ -278,8 +278,16 @@ def _switches(tg, path, heights):
 
 
 # -- known terrain sequences (height-aware) -------------------------------------------------------------
-def plan_sequence(tg: TransitionGraph, seq, start, goal=None, via=(), cost="switches", attempts=5, max_leaps=5000):
-    """A verified height-aware plan through the terrain sequence `seq` (planner.planning.terrain)."""
+def plan_sequence(tg: TransitionGraph, seq, start, goal=None, via=(), cost="switches", attempts=5, max_leaps=5000,
+                  transients="rate"):
+    """A verified height-aware plan through the terrain sequence `seq` (planner.planning.terrain).
+
+    transients: "rate" (a switch converges within its leaps at the target's climb rate) or
+    "simulated" (the edge's simulated transient: the height gained or lost until it converges, and
+    its lowest and highest points, so a transient that would descend below the wall change it has
+    passed, or pass the next one before converging, is rejected)."""
+    if transients not in ("rate", "simulated"):
+        raise ModelError(f"unknown transient model '{transients}' (valid: rate, simulated)")
     if seq.parameter != tg.terrain:
         raise ModelError(f"the terrain file varies {seq.parameter}, the graph's terrain is {tg.terrain}")
     tvals = np.asarray(tg.terrains, float)
@@ -301,14 +309,14 @@ def plan_sequence(tg: TransitionGraph, seq, start, goal=None, via=(), cost="swit
             _check_gait(goal, "goal")
     except NoPlan as exc:
         return Plan(False, str(exc), [], [], None, False, {}, [])
-    pl = _verified(tg, attempts, lambda: _search_sequence(tg, seq, start, goal, via, cost),
+    pl = _verified(tg, attempts, lambda: _search_sequence(tg, seq, start, goal, via, cost, transients),
                    lambda path, heights: simulate_sequence(tg, seq, path, heights, max_leaps=max_leaps))
     if pl.found:
         pl.replay = replay_record(tg, pl, seq)
     return pl
 
 
-def _search_sequence(tg, seq, start, goal, via, cost):
+def _search_sequence(tg, seq, start, goal, via, cost, transients="rate"):
     nodes = {n.id: n for n in tg.nodes}
     w = weight_function(tg, cost)
     segs = seq.segments
@@ -327,6 +335,14 @@ def _search_sequence(tg, seq, start, goal, via, cost):
     def need(e, nid):
         return max(int(e.get("leaps") or 1), 1) * rate(nid)
 
+    def transient(e, nid):
+        """(lowest, highest, final) height of the switch's transient relative to where it starts:
+        simulated (graph.simulated_edges), or the leaps to converge at the target's climb rate."""
+        if transients == "simulated" and "transient_rise" in e:
+            return e["transient_low"], e["transient_high"], e["transient_rise"]
+        h = need(e, nid)
+        return min(h, 0.0), max(h, 0.0), h
+
     counter = itertools.count()
     v0 = 1 if via_ids and via_ids[0] == start.id else 0
     heap = [(0.0, 0.0, next(counter), 0, start.id, v0, None)]
@@ -335,6 +351,7 @@ def _search_sequence(tg, seq, start, goal, via, cost):
     best = None
     refused = set()
     too_high = {}        # (from, to, segment) -> (height needed to converge, height left)
+    too_low = {}         # (from, to, segment) -> how far the transient goes below the segment's bottom
     while heap:
         c, used, lid, k, nid, vi, parent = heapq.heappop(heap)
         key = (k, nid, vi)
@@ -354,21 +371,25 @@ def _search_sequence(tg, seq, start, goal, via, cost):
                 refused.add(v)
                 continue
             vj = vi + 1 if vi < len(via_ids) and via_ids[vi] == v else vi
+            low, high, rise = transient(e, v)
             if e["kind"] == "controlled":
-                u_new = used + need(e, v)
-                if u_new <= segs[k].length:
-                    heapq.heappush(heap, (c + wt, u_new, next(counter), k, v, vj, lid))
+                if used + high > segs[k].length:
+                    too_high.setdefault((nid, v, k), (high, segs[k].length - used))
+                elif k > 0 and used + low < 0:
+                    # a descending transient would take the climber back below the wall change it passed
+                    too_low.setdefault((nid, v, k), -(used + low))
                 else:
-                    too_high.setdefault((nid, v, k), (need(e, v), segs[k].length - used))
+                    heapq.heappush(heap, (c + wt, used + rise, next(counter), k, v, vj, lid))
             elif k + 1 < len(segs) and abs(nodes[v].terrain - segs[k + 1].value) <= 1e-9 * max(1, abs(segs[k + 1].value)) \
                     and climbs(nid):
-                u_new = need(e, v)
-                if u_new <= segs[k + 1].length:
-                    heapq.heappush(heap, (c + wt, u_new, next(counter), k + 1, v, vj, lid))
+                if high > segs[k + 1].length:
+                    too_high.setdefault((nid, v, k + 1), (high, segs[k + 1].length))
+                elif low < 0:
+                    too_low.setdefault((nid, v, k + 1), -low)
                 else:
-                    too_high.setdefault((nid, v, k + 1), (u_new, segs[k + 1].length))
+                    heapq.heappush(heap, (c + wt, rise, next(counter), k + 1, v, vj, lid))
     if best is None:
-        reason = _sequence_reason(tg, seq, start, goal, nodes, refused, too_high)
+        reason = _sequence_reason(tg, seq, start, goal, nodes, refused, too_high, too_low)
         raise NoPlan(reason)
     # unwind
     chain = []
@@ -385,7 +406,7 @@ def _search_sequence(tg, seq, start, goal, via, cost):
     return path, heights, best[0]
 
 
-def _sequence_reason(tg, seq, start, goal, nodes, refused, too_high):
+def _sequence_reason(tg, seq, start, goal, nodes, refused, too_high, too_low=None):
     vals = [s.value for s in seq.segments]
     for k in range(len(vals) - 1):
         a, b = vals[k], vals[k + 1]
@@ -399,14 +420,20 @@ def _sequence_reason(tg, seq, start, goal, nodes, refused, too_high):
         (u, v, k), (h_need, h_left) = min(too_high.items(), key=lambda kv: kv[1][0] - kv[1][1])
         extra += (f"; closest: {tg.G.edges[u, v]['kind']} {u} -> {v} needs {h_need:.3f} m to converge, "
                   f"segment {k + 1} leaves {h_left:.3f} m")
+    if too_low:
+        (u, v, k), depth = min(too_low.items(), key=lambda kv: kv[1])
+        extra += (f"; descending transients rejected: {tg.G.edges[u, v]['kind']} {u} -> {v} would drop "
+                  f"{depth:.3f} m below the wall change at the bottom of segment {k + 1}")
     tgt = goal.id if goal is not None else f"the last segment ({tg.terrain} = {fmt(vals[-1])})"
     return (f"no height-aware plan from {start.id} to {tgt}: every route needs a switch that cannot converge "
             f"within the height left in its segment, or a gait that does not climb{extra}")
 
 
-def simulate_sequence(tg, seq, path, heights, max_leaps=5000, stall=200):
+def simulate_sequence(tg, seq, path, heights, max_leaps=5000, stall=200, robot=None):
     """Closed loop over the whole sequence: the terrain follows the climber's height, the plan's
-    controller switches fire at their planned heights."""
+    controller switches fire at their planned heights. robot: other parameter values ({name:
+    value}) of the robot that climbs (planner.planning.robust's samples)."""
+    robot_params = {}
     nodes = {n.id: n for n in tg.nodes}
     run = Runner(tg, seq.coordinate)
     cur = nodes[path[0]]
@@ -432,7 +459,12 @@ def simulate_sequence(tg, seq, path, heights, max_leaps=5000, stall=200):
             return _sim_result(leap - 1, "no_node_for_terrain", h - seq.start, log), last_edge or "no node"
         if node.id in edge_of and edge_of[node.id] != last_edge and tg.G.edges[edge_of[node.id]]["kind"] == "passive":
             last_edge = edge_of[node.id]
-        s1, dh, outcome, _tr = run.leap(s, node.params)
+        p = node.params
+        if robot:
+            p = robot_params.get(node.id)
+            if p is None:
+                p = robot_params[node.id] = tg.model.with_params(robot, base=node.params)
+        s1, dh, outcome, _tr = run.leap(s, p)
         if outcome != "completed":
             return _sim_result(leap, outcome, h - seq.start, log), last_edge or f"start node {path[0]}"
         s, h = s1, h + dh
@@ -480,7 +512,8 @@ def parse_region(text, ndim: int):
 
 def graph_from_options(model: str, controller: str, terrain: str, settings=None, section=None, chart=None,
                        chart_ref=None, grid=None, region=None, maps=10, erosion=1, check="cells", scheduler=None,
-                       workers=None, cache=None, strict_entry=True, passive="mapped", models=None) -> TransitionGraph:
+                       workers=None, cache=None, strict_entry=True, passive="mapped", models=None,
+                       **build_options) -> TransitionGraph:
     """build_graph from the options of `climb graph` as text: controller and terrain 'NAME=V1,V2,...',
     chart 'C1,C2' (the coordinates kept), grid 'NxM' (default 30 cells each), region 'LO:HI,...';
     models: further folders of derived models (planner.sim.model.resolve_model)."""
@@ -497,26 +530,36 @@ def graph_from_options(model: str, controller: str, terrain: str, settings=None,
     return build_graph(m, section, controller, terrain, settings=settings, grid_shape=shape,
                        region=parse_region(region, ch.ndim), maps=maps, erosion=erosion, check=check,
                        scheduler=scheduler, workers=workers, cache=cache, keep=keep, ref=chart_ref,
-                       strict_entry=strict_entry, passive=passive)
+                       strict_entry=strict_entry, passive=passive, **build_options)
 
 
 def plan_from_options(model: str, start: str, goal=None, via=(), graph_file=None, graph_options=None,
-                      terrain_sequence=None, cost="switches", search="dijkstra", models=None):
+                      terrain_sequence=None, cost="switches", search="dijkstra", models=None,
+                      transients="simulated", prepare=None, planner=None, check_terrain=None):
     """(graph, Plan, terrain sequence or None) of `climb plan`: the graph read from graph_file or
     built by graph_from_options(model, **graph_options); nodes as text 'NAME=V,NAME=V'; with a
-    terrain-sequence file the height-aware plan_sequence, else plan (goal needed)."""
+    terrain-sequence file the height-aware plan_sequence, else plan (goal needed).
+
+    Hooks of the planning beyond Chapter 6 (planner.planning.beyond): prepare(tg) once the graph
+    is there (noise, uncertainty), planner(tg, start, via, goal) a plan of its own or None (then
+    the Chapter 6 planner runs), check_terrain(path) reads the terrain file before any basin."""
     if graph_file:
         tg = load_graph(graph_file, model=load_model(model, models=models))
     else:
         if terrain_sequence:
-            load_terrain(terrain_sequence)     # a bad file fails before any basin is computed
+            (check_terrain or load_terrain)(terrain_sequence)     # a bad file fails before any basin is computed
         tg = graph_from_options(model, models=models, **(graph_options or {}))
+    if prepare is not None:
+        prepare(tg)
     start = parse_node(tg, start)
     via = [parse_node(tg, v) for v in via or ()]
     goal = parse_node(tg, goal) if goal else None
+    pl = planner(tg, start, via, goal) if planner is not None else None
+    if pl is not None:
+        return tg, pl, None
     if terrain_sequence:
         seq = load_terrain(terrain_sequence, parameter=tg.terrain)
-        return tg, plan_sequence(tg, seq, start, goal, via, cost=cost), seq
+        return tg, plan_sequence(tg, seq, start, goal, via, cost=cost, transients=transients), seq
     if goal is None:
         raise ModelError("a plan without a terrain sequence needs a goal node")
     return tg, plan(tg, start, goal, via, cost=cost, method=search), None
