@@ -17,7 +17,8 @@ ERRORS_PATH = Path(__file__).resolve().parent.parent / "docs" / "errors.md"
 
 MODULES = ("climb.modelgen.safe_expr", "climb.modelgen.units", "climb.modelgen.nondim", "climb.modelgen.spec",
            "climb.modelgen.audit.printed", "climb.planner.sim.model", "climb.planner.sim.poincare",
-           "climb.planner.sim.accuracy", "climb.cli.errors")
+           "climb.planner.sim.accuracy", "climb.planner.optimize.solve", "climb.planner.optimize.verify",
+           "climb.cli.errors")
 
 
 def _first_line(doc):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import analysis, animate, audit, dtar, export, metastable, models, orbits, planning, run
+from . import analysis, animate, audit, dtar, export, metastable, models, optimize, orbits, planning, run
 from .errors import EXIT_BAD_INPUT, one_line
 from .options import (add_graph_options, add_json, add_leaps, add_orbit_options, add_param, add_period, add_plot,
                       add_models, add_range, add_set, add_thesis_contact, add_tolerances, nonnegative_float, positive_float,
@@ -192,6 +192,8 @@ def build_parser():
     s.add_argument("--generated", metavar="DIR", help="where climb derive SPEC --out DIR wrote the model")
     add_json(s)
     s.set_defaults(func=animate.cmd_animate)
+    # -- optimal design and control (issue 17: planner.optimize) --
+    optimize.add_parser(sub)
     for name in ("params", "fixed-point", "simulate", "export-c", "continue", "sweep", "graph", "plan"):
         add_models(sub.choices[name])
     return ap
