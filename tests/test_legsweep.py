@@ -43,11 +43,9 @@ def test_dead_beat_holds_the_apex_through_the_wall_widths_of_fig_7_2(parkourbot)
     assert np.ptp(run.apexes) < 1e-8                   # in place: every flight tops out at the same height
     # the recorded flights reach exactly those apexes (the highest point of each flight phase)
     sec = Section(m, "touchdown")
-    s, prev = np.asarray(o.points[0]), p
     for k in (11, 12, 13, 25):
         s = np.asarray(run.points[k - 1])
         psi_prev = run.angles[k - 1]
-        prev = _row(m, p, psi0=psi_prev, sweep=0.0, d=run.widths[k - 1])
         row = _row(m, p, psi0=run.angles[k], sweep=0.0, d=run.widths[k])
         start = _row(m, row, psi0=psi_prev, sweep=0.0)
         tr = poincare_map(m, sec, s, p, leaps=1, controls=[{"psi0": run.angles[k], "sweep": 0.0, "d": run.widths[k]},

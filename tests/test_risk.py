@@ -72,14 +72,6 @@ def test_the_budgeted_search_is_the_cheapest_path_within_the_budget(fine):
             assert path[:len(best)] == best and c >= len(best) - 1
 
 
-def test_a_stable_plan_without_noise_always_succeeds(fine, parkourbot):
-    zero = parse_noise([], parkourbot, fine.chart)
-    s, m = fine.node(STABLE), fine.node(META)
-    res = monte_carlo_plan(fine, [STABLE], zero, runs=50)
-    assert res["rate"] == 1.0
-    assert predicted_failure(fine, [STABLE]) == 0.0
-
-
 def test_clopper_pearson_is_the_beta_quantile_interval():
     b = binomial(997, 1000)
     assert b["clopper_pearson95"][0] == pytest.approx(beta.ppf(0.025, 997, 4), rel=1e-9)
@@ -167,3 +159,15 @@ def test_a_height_aware_plans_success_over_a_set_is_its_closed_loop_per_robot(pk
     direct = sum(simulate_sequence(pk, seq, pl.path, heights, robot={"k": k, "c_zeta": c})[1] is None
                  for k, c in values)
     assert r["successes"] == direct and r["runs"] == 12
+
+
+def test_without_noise_a_plan_of_confirmed_switches_survives_its_schedule(pk, parkourbot):
+    zero = parse_noise([], parkourbot, pk.chart)
+    graph_metastability(pk, zero, samples=4, seed=0)
+    a, b = pk.node("psi0=0.35,d=0.5167"), pk.node("psi0=0.5,d=0.6833")
+    path = plan(pk, a, b).path
+    assert len(path) >= 3
+    # every switch of it was confirmed by the true map: no failure, by the edges and by the runs
+    assert all(pk.G.edges[u, v]["failure_probability"] == 0.0 for u, v in zip(path, path[1:]))
+    assert monte_carlo_plan(pk, path, zero, runs=20)["rate"] == 1.0
+    assert 0.0 <= predicted_failure(pk, path) < 0.05           # Ulam's cells leak a little even so

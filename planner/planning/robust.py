@@ -28,7 +28,7 @@ from scipy.stats import qmc
 from ..sim.model import ModelError, load_model
 from .cellmap import Chart, Grid
 from .leaps import map_rows
-from .plan import NoPlan, Plan, _check_gait
+from .plan import Plan, _check_gait
 from .risk import binomial, schedule_of
 from .tasks import run_tasks
 
