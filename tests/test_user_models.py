@@ -136,7 +136,8 @@ def test_walker_in_stance_foot_coordinates_derives_in_under_30_s(walker_root):
     stages = [ln.split(": ", 1)[1].rsplit(" ", 2)[0] for ln in log.splitlines()]
     assert stages == ["reading the spec", "equations of motion", "resets", "nondimensional groups and equations",
                       "CasADi functions", "equations.md", "C code of the functions", "compiled engine"]
-    assert sum(float(ln.rsplit(" ", 2)[1]) for ln in log.splitlines()) <= seconds
+    # the stages' times are printed to 0.01 s: their sum may exceed the total by half that per stage
+    assert sum(float(ln.rsplit(" ", 2)[1]) for ln in log.splitlines()) <= seconds + 0.005 * len(stages)
     # the heel strike's 4 x 4 impact system is over the budget: kept as A x = b, solved at run time
     _phases, resets = derive(load_spec(WALKER_SPEC))
     (system,) = resets["heel_strike"].solves
