@@ -14,10 +14,12 @@ import jinja2
 import sympy as sp
 
 from . import mechanics, nondim
+from .drawing import build_drawing, check_mirrors
 from .periodic import check_periodic_coordinates
 from .functions import Builder
 from .mechanics import S
 from .spec import Spec, load_spec, spec_path
+from .stages import StageClock
 
 GENERATED = Path(__file__).resolve().parent.parent / "generated"
 GENERATOR_VERSION = "1"
@@ -26,7 +28,10 @@ _TEMPLATES = jinja2.Environment(loader=jinja2.FileSystemLoader(str(Path(__file__
 
 
 def _symbol_latex(name: str) -> str:
-    """theta_dot -> \\dot{\\theta}, zeta_dot_hat -> \\dot{\\hat{\\zeta}}, b1 -> b_{1}."""
+    """theta_dot -> \\dot{\\theta}, zeta_dot_hat -> \\dot{\\hat{\\zeta}}, b1 -> b_{1};
+    theta_dot__plus (an unknown of a run-time solve, modelgen.linsolve) -> \\dot{\\theta}^{+}."""
+    if "__" in name:
+        return _symbol_latex(name.split("__", 1)[0]) + "^{+}"
     deco = []
     parts = name.split("_")
     while len(parts) > 1 and parts[-1] in ("dot", "ddot", "hat"):
@@ -49,12 +54,18 @@ def _num(v):
     return float(repr(float(v)))
 
 
-def derive_model(spec: Spec):
-    phases, resets = mechanics.derive(spec)
-    nd = nondim.analyse(spec)
-    nd_phases = {name: nondim.phase_equations(spec, ph, nd) for name, ph in phases.items()}
-    builder = Builder(spec, phases, resets, nd, nd_phases)
-    section_phase = builder.build_all()
+def derive_model(spec: Spec, clock: StageClock | None = None):
+    clock = clock or StageClock(spec.name)
+    with clock("equations of motion"):
+        phases = {name: mechanics.derive_phase(spec, name) for name in spec.phases}
+    with clock("resets"):
+        resets = mechanics.derive_resets(spec, phases)
+    with clock("nondimensional groups and equations"):
+        nd = nondim.analyse(spec)
+        nd_phases = {name: nondim.phase_equations(spec, ph, nd) for name, ph in phases.items()}
+    with clock("CasADi functions"):
+        builder = Builder(spec, phases, resets, nd, nd_phases)
+        section_phase = builder.build_all()
     return phases, resets, nd, nd_phases, builder, section_phase
 
 
@@ -82,7 +93,8 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
         desc["phases"][name] = {
             "state": ph.state, "n_coordinates": ph.n,
             "coordinates": [c.name for c in sp_ph.coordinates], "anchors": [a.name for a in sp_ph.anchors],
-            "contacts": [{"name": c.name, "kind": c.kind, "normal": list(c.normal)} for c in ph.contacts],
+            "contacts": [{"name": c.name, "kind": c.kind,
+                          "normal": [v if isinstance(v, float) else str(v) for v in c.normal]} for c in ph.contacts],
             "prescribed": list(spec.prescribed), "description": sp_ph.description,
             "clock_index": ph.state.index(spec.clock["name"]) if spec.clock else None,
             "timeout_outcome": sp_ph.timeout_outcome,
@@ -92,6 +104,8 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
         desc["guards"][gname] = {"phase": gd.phase, "direction": gd.direction, "next": gd.next, "reset": gd.reset,
                                  "outcome": gd.outcome, "expr": str(gd.expr), "description": gd.description,
                                  "at_entry": gd.at_entry}
+        if gd.enabled:
+            desc["guards"][gname]["enabled_when"] = [str(e) for e in gd.enabled]
     for gname, gd in spec.guards.items():
         if gd.outcome is None:
             rs = spec.resets[gd.reset]
@@ -122,14 +136,19 @@ def _equations_md(spec, phases, resets, nd, nd_phases, defaults_groups):
             if c.kind == "pin":
                 cts.append({"name": c.name, "kind": c.kind, "A": _latex(c.A), "bias": _latex(c.bias)})
             else:
-                cts.append({"name": c.name, "kind": c.kind, "leg": _latex(c.leg_lambda)})
+                cts.append({"name": c.name, "kind": c.kind,
+                            # over the budget: -J^-T Q_leg is written as the solve it is at run time
+                            "leg": _latex(c.leg_lambda) if c.leg_system is None else
+                            f"\\left({_latex(c.leg_system.A)}\\right)^{{-1}} {_latex(c.leg_system.b)}"})
         emb = [(_latex(S(k)), _latex(v)) for k, v in spec.phases[name].embedding.items()]
         out.append({"name": name, "description": spec.phases[name].description, "state": ph.state, "M": M, "h": h,
                     "contacts": cts, "torque": [(k, _latex(v)) for k, v in ph.torque.items()],
                     "T": _latex(ph.T), "V": _latex(ph.V), "embedding": emb,
                     "ref": refs.get(f"phase_{name}", "")})
     env["phases"] = out
-    env["guards"] = [{"name": g.name, "phase": g.phase, "expr": _latex(g.expr), "direction": g.direction,
+    env["guards"] = [{"name": g.name, "phase": g.phase, "direction": g.direction,
+                      "expr": _latex(g.expr) + "".join(f"$ where ${_latex(e)} > 0" if i == 0 else f"$, ${_latex(e)} > 0"
+                                                       for i, e in enumerate(g.enabled)),
                       "then": (f"`{g.next}` via reset `{g.reset}`" if g.outcome is None else f"outcome `{g.outcome}`")}
                      for g in spec.guards.values()]
     rl = []
@@ -139,7 +158,10 @@ def _equations_md(spec, phases, resets, nd, nd_phases, defaults_groups):
         impact = None
         if rm.impact_qd is not None:
             impact = [(_latex(q), _latex(v)) for q, v in zip(src.qd, rm.impact_qd)]
+        systems = [{"what": ls.what, "x": _latex(sp.Matrix(ls.unknowns)), "A": _latex(ls.A), "b": _latex(ls.b)}
+                   for ls in rm.solves]
         rl.append({"name": gname, "kind": rm.kind, "source": rm.source, "target": rm.target, "impact": impact,
+                   "systems": systems,
                    "map": [(_symbol_latex(n), _latex(v)) for n, v in zip(dst.state, rm.state_map)],
                    "ref": refs.get(f"reset_{gname}", "")})
     env["resets"] = rl
@@ -188,17 +210,50 @@ def mark_unused_parameters(code: str) -> str:
     return "".join(out)
 
 
-def render_model(spec: Spec) -> dict:
-    """All files of generated/<model>/ as {relative path: bytes}."""
-    phases, resets, nd, nd_phases, builder, section_phase = derive_model(spec)
+def render_model(spec: Spec, clock: StageClock | None = None) -> dict:
+    """All files of generated/<model>/ as {relative path: bytes}; `clock` times the stages."""
+    clock = clock or StageClock(spec.name)
+    phases, resets, nd, nd_phases, builder, section_phase = derive_model(spec, clock)
+    drawing = build_drawing(builder)
     p0 = [p.default for p in spec.parameters]
     gvals = [float(v) for v in builder.functions["params_to_groups"](p0).full().ravel()]
     files = {}
     desc = _description(spec, phases, nd, builder, section_phase, gvals)
-    check_periodic_coordinates(spec, builder.functions, desc)
+    if drawing is not None:
+        desc["drawing"] = drawing
+    if any(c.periodic for c in spec.coordinates):
+        with clock("periodic coordinates check"):
+            check_periodic_coordinates(spec, builder.functions, desc)
+    check_mirrors(spec)
     files["model.json"] = (json.dumps(desc, indent=1, sort_keys=True) + "\n").encode()
-    files["equations.md"] = _equations_md(spec, phases, resets, nd, nd_phases, gvals).encode()
+    with clock("equations.md"):
+        files["equations.md"] = _equations_md(spec, phases, resets, nd, nd_phases, gvals).encode()
+    with clock("C code of the functions"):
+        _functions_code(spec, builder, files)
+    hdr = _TEMPLATES.get_template("model.h.j2").render(
+        name=spec.name, NAME=spec.name.upper(), guard=f"{spec.name.upper()}_MODEL_H",
+        parameters=[{"name": p.name, "unit": p.unit, "description": p.description, "c_default": repr(p.default)}
+                    for p in spec.parameters],
+        phases=[{"name": n, "state": ph.state} for n, ph in phases.items()])
+    files[f"{spec.name}_model.h"] = hdr.encode()
+    # the compiled hybrid engine (issue 8): its own CasADi functions and the C99 stepper/map
+    from .engine import render_engine
+    with clock("compiled engine"):
+        files.update(render_engine(spec.name, builder.functions, desc))
+    manifest = {
+        "model": spec.name, "spec": f"modelgen/specs/{spec.path.name}", "spec_sha256": spec.sha256,
+        "generator": {"modelgen": GENERATOR_VERSION, "sympy": sp.__version__, "casadi": ca.__version__,
+                      "jinja2": jinja2.__version__},
+        "parameters": {p.name: {"unit": p.unit, "default": p.default} for p in spec.parameters},
+        "files": {k: hashlib.sha256(v).hexdigest() for k, v in sorted(files.items())},
+        "function_order": sorted(builder.functions),
+    }
+    files["manifest.json"] = (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode()
+    return files
 
+
+def _functions_code(spec, builder, files):
+    """functions.casadi and <model>_functions.{c,h} into `files`."""
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "functions.casadi")
         ser = ca.FileSerializer(path)
@@ -218,36 +273,21 @@ def render_model(spec: Spec) -> dict:
             files[cname + ".h"] = Path(cname + ".h").read_bytes()
         finally:
             os.chdir(cwd)
-    hdr = _TEMPLATES.get_template("model.h.j2").render(
-        name=spec.name, NAME=spec.name.upper(), guard=f"{spec.name.upper()}_MODEL_H",
-        parameters=[{"name": p.name, "unit": p.unit, "description": p.description, "c_default": repr(p.default)}
-                    for p in spec.parameters],
-        phases=[{"name": n, "state": ph.state} for n, ph in phases.items()])
-    files[f"{spec.name}_model.h"] = hdr.encode()
-    # the compiled hybrid engine (issue 8): its own CasADi functions and the C99 stepper/map
-    from .engine import render_engine
-    files.update(render_engine(spec.name, builder.functions, desc))
-    manifest = {
-        "model": spec.name, "spec": f"modelgen/specs/{spec.path.name}", "spec_sha256": spec.sha256,
-        "generator": {"modelgen": GENERATOR_VERSION, "sympy": sp.__version__, "casadi": ca.__version__,
-                      "jinja2": jinja2.__version__},
-        "parameters": {p.name: {"unit": p.unit, "default": p.default} for p in spec.parameters},
-        "files": {k: hashlib.sha256(v).hexdigest() for k, v in sorted(files.items())},
-        "function_order": sorted(builder.functions),
-    }
-    files["manifest.json"] = (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode()
-    return files
 
 
-def write_model(model: str, out_root: Path = GENERATED, check: bool = False):
-    """Regenerate one built-in model. With check=True nothing is written; returns the stale paths."""
-    return write_spec(spec_path(model), out_root, check)
+def write_model(model: str, out_root: Path = GENERATED, check: bool = False, log=None):
+    """Regenerate one built-in model. With check=True nothing is written; returns the stale paths.
+    `log`: a stream for the time of each derivation stage (climb derive: stderr)."""
+    return write_spec(spec_path(model), out_root, check, log)
 
 
-def write_spec(path, out_root: Path = GENERATED, check: bool = False):
+def write_spec(path, out_root: Path = GENERATED, check: bool = False, log=None):
     """Derive the spec at `path` into out_root/<model name>/; returns the stale (or written) paths."""
-    spec = load_spec(path)
-    files = render_model(spec)
+    clock = StageClock(Path(path).stem, log)
+    with clock("reading the spec"):
+        spec = load_spec(path)
+    clock.model = spec.name
+    files = render_model(spec, clock)
     out = Path(out_root) / spec.name
     stale = []
     for rel, data in sorted(files.items()):

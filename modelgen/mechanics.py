@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 from sympy.simplify.fu import TR10, TR10i
 
+from .linsolve import LinearSystem, closed_form_affordable, placeholders
 from .spec import Spec
 
 
@@ -44,6 +45,7 @@ class ContactModel:
     A_presc: sp.Matrix | None = None   # d point / d prescribed   (2 x k)
     bias: sp.Matrix | None = None      # contact acceleration not due to qdd ("Adot qdot")
     leg_lambda: sp.Matrix | None = None  # massless leg: lambda = -(force of the leg on the body)
+    leg_system: LinearSystem | None = None  # ... or J^T lambda = -Q_leg, solved at run time (over the budget)
 
 
 @dataclass
@@ -208,7 +210,11 @@ def derive_phase(spec: Spec, phname: str) -> PhaseModel:
         else:  # massless leg: the wall force equals the force the leg puts on the body
             J = sp.Matrix([base[k.name] for k in spec.coordinates]).jacobian(q)
             Q_leg = sp.Matrix([-sp.diff(V_springs, a) for a in q]) + Qa[:n, :]
-            cm.leg_lambda = (-(J.T.inv() * Q_leg)).applyfunc(trig_simplify)
+            if closed_form_affordable(J.T, -Q_leg):
+                cm.leg_lambda = (-(J.T.inv() * Q_leg)).applyfunc(trig_simplify)
+            else:
+                cm.leg_system = LinearSystem(placeholders([f"lambda_{cname}_x", f"lambda_{cname}_y"], "__leg"),
+                                             J.T, -Q_leg, f"multipliers of contact {cname}")
         contacts.append(cm)
 
     # motor torque: prescribed rows of the full equations, with the accelerations of the phase
@@ -243,8 +249,11 @@ class ResetModel:
     source: str
     target: str
     kind: str
-    state_map: sp.Matrix          # target state in terms of source state symbols
-    impact_qd: sp.Matrix | None = None   # post-impact velocities before the flip (source coords)
+    state_map: sp.Matrix          # target state in terms of source state symbols (and of `solves`' unknowns)
+    impact_qd: sp.Matrix | None = None   # post-impact velocities before the flip (source coords), closed form
+    # linear systems solved at run time, in order, before state_map is evaluated: their unknowns
+    # appear in state_map (modelgen.linsolve: a closed form over the budget)
+    solves: list = field(default_factory=list)
 
 
 def _flip_subs(spec, flip, phase: PhaseModel):
@@ -269,6 +278,7 @@ def derive_reset(spec: Spec, guard, phases: dict) -> ResetModel:
     q = list(src.q)
     qd = list(src.qd)
     impact_qd = None
+    solves = []
     if rs.kind == "plastic_impact":
         cm = spec.contacts[rs.contact]
         P = sp.Matrix([e.xreplace({S(k): v for k, v in src.base.items()}) for e in cm.point])
@@ -282,9 +292,13 @@ def derive_reset(spec: Spec, guard, phases: dict) -> ResetModel:
         rows = [(nv.T * src.M) for nv in N]
         lhs = sp.Matrix.vstack(*rows, A) if rows else A
         rhs = sp.Matrix.vstack(*[r * sp.Matrix(src.qd) for r in rows], -Ap_phi) if rows else -Ap_phi
-        sol = lhs.LUsolve(rhs)
-        impact_qd = sol.applyfunc(sp.cancel)
-        qd = list(impact_qd)
+        if closed_form_affordable(lhs, rhs):
+            sol = lhs.LUsolve(rhs)
+            impact_qd = sol.applyfunc(sp.cancel)
+            qd = list(impact_qd)
+        else:
+            qd = placeholders([v.name for v in src.qd])
+            solves.append(LinearSystem(qd, lhs, rhs, f"post-impact velocities of reset {rs.name}"))
     if rs.flip:
         # flip acts on the post-impact state
         fl_q, fl_qd, fl_anc, fl_clk = _flip_subs(spec, rs.flip, src)
@@ -322,16 +336,22 @@ def derive_reset(spec: Spec, guard, phases: dict) -> ResetModel:
         tsub.update({a: b for a, b in zip(dst.anchors, anc_t)})
         J_t = J_t.xreplace(tsub)
         bd = sp.Matrix([base_dot[c.name] for c in spec.coordinates])
-        qd_t = list((J_t.inv() * bd).applyfunc(trig_simplify)) if J_t != sp.eye(len(dst.q)) else list(bd)
+        if J_t == sp.eye(len(dst.q)):
+            qd_t = list(bd)
+        elif closed_form_affordable(J_t, bd):
+            qd_t = list((J_t.inv() * bd).applyfunc(trig_simplify))
+        else:
+            qd_t = placeholders([v.name for v in dst.qd], "__target")
+            solves.append(LinearSystem(qd_t, J_t, bd, f"velocities in phase {dst.name} after reset {rs.name}"))
         q, qd, anc = q_t, qd_t, anc_t
     state = sp.Matrix(list(q) + list(qd) + list(anc) + list(clk))
-    return ResetModel(rs.name, guard.name, src.name, dst.name, rs.kind, state, impact_qd)
+    return ResetModel(rs.name, guard.name, src.name, dst.name, rs.kind, state, impact_qd, solves)
+
+
+def derive_resets(spec: Spec, phases: dict) -> dict:
+    return {gname: derive_reset(spec, gd, phases) for gname, gd in spec.guards.items() if gd.outcome is None}
 
 
 def derive(spec: Spec):
     phases = {name: derive_phase(spec, name) for name in spec.phases}
-    resets = {}
-    for gname, gd in spec.guards.items():
-        if gd.outcome is None:
-            resets[gname] = derive_reset(spec, gd, phases)
-    return phases, resets
+    return phases, derive_resets(spec, phases)

@@ -28,6 +28,27 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
+/* the real type's math: CLIMB_F(sin)(x) is sinf(x) for casadi_real = float, sin(x) for
+ * double; CLIMB_R(0.5) is 0.5f or 0.5 (no double arithmetic in the float build) */
+#ifndef CLIMB_REAL_MATH
+#define CLIMB_REAL_MATH
+#define CLIMB_REAL_KIND_float 1
+#define CLIMB_REAL_KIND_double 2
+#define CLIMB_REAL_KIND_PASTE_(r) CLIMB_REAL_KIND_##r
+#define CLIMB_REAL_KIND_(r) CLIMB_REAL_KIND_PASTE_(r)
+#if CLIMB_REAL_KIND_(casadi_real) == 1
+#define CLIMB_F(fn) fn##f
+#define CLIMB_R(lit) lit##f
+#define CLIMB_HUGE HUGE_VALF
+#elif CLIMB_REAL_KIND_(casadi_real) == 2
+#define CLIMB_F(fn) fn
+#define CLIMB_R(lit) lit
+#define CLIMB_HUGE HUGE_VAL
+#else
+#error "casadi_real must be float or double"
+#endif
+#endif
+
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
@@ -60,8 +81,6 @@ extern "C" {
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
-#define casadi_s14 CASADI_PREFIX(s14)
-#define casadi_s15 CASADI_PREFIX(s15)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -89,24 +108,22 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {10, 1, 1};
-static const casadi_int casadi_s1[3] = {3, 1, 1};
-static const casadi_int casadi_s2[3] = {4, 1, 1};
-static const casadi_int casadi_s3[3] = {13, 1, 1};
-static const casadi_int casadi_s4[3] = {4, 4, 1};
-static const casadi_int casadi_s5[3] = {2, 2, 1};
-static const casadi_int casadi_s6[3] = {2, 1, 1};
-static const casadi_int casadi_s7[3] = {6, 1, 1};
-static const casadi_int casadi_s8[3] = {14, 1, 1};
-static const casadi_int casadi_s9[3] = {6, 6, 1};
-static const casadi_int casadi_s10[3] = {1, 6, 1};
-static const casadi_int casadi_s11[3] = {1, 4, 1};
-static const casadi_int casadi_s12[3] = {4, 6, 1};
-static const casadi_int casadi_s13[3] = {6, 4, 1};
-static const casadi_int casadi_s14[3] = {6, 2, 1};
-static const casadi_int casadi_s15[3] = {2, 6, 1};
+static const casadi_int casadi_s0[3] = {11, 1, 1};
+static const casadi_int casadi_s1[3] = {4, 1, 1};
+static const casadi_int casadi_s2[3] = {15, 1, 1};
+static const casadi_int casadi_s3[3] = {4, 4, 1};
+static const casadi_int casadi_s4[3] = {2, 2, 1};
+static const casadi_int casadi_s5[3] = {2, 1, 1};
+static const casadi_int casadi_s6[3] = {6, 1, 1};
+static const casadi_int casadi_s7[3] = {6, 6, 1};
+static const casadi_int casadi_s8[3] = {1, 6, 1};
+static const casadi_int casadi_s9[3] = {1, 4, 1};
+static const casadi_int casadi_s10[3] = {4, 6, 1};
+static const casadi_int casadi_s11[3] = {6, 4, 1};
+static const casadi_int casadi_s12[3] = {6, 2, 1};
+static const casadi_int casadi_s13[3] = {2, 6, 1};
 
-/* parkourbot_e_flight_pre:(p[10])->(c[3]) */
+/* parkourbot_e_flight_pre:(p[11])->(c[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -115,17 +132,18 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=arg[0][4];
   a0=(-a0);
   if (res[0]!=0) res[0][0]=a0;
-  a0=-5.0000000000000000e-01;
+  a0=-CLIMB_R(5.0000000000000000e-01);
   a1=arg[0][2];
   a0=(a0*a1);
   if (res[0]!=0) res[0][1]=a0;
   a0=arg[0][1];
   a1=arg[0][8];
   a0=(a0*a1);
-  a1=arg[0][7];
-  a1=cos(a1);
-  a0=(a0*a1);
   if (res[0]!=0) res[0][2]=a0;
+  a1=arg[0][7];
+  a1=CLIMB_F(cos)(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
 
@@ -214,7 +232,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_pre_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_flight_f:(x[4],pc[13])->(xdot[4]) */
+/* parkourbot_e_flight_f:(x[4],pc[15])->(xdot[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -224,9 +242,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0][3];
   if (res[0]!=0) res[0][1]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][2]=a0;
-  a0=arg[1][10];
+  a0=arg[1][11];
   if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
@@ -289,15 +307,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s3;
+    case 0: return casadi_s1;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -318,14 +336,14 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_f_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_e_flight_jac:(x[4],p[10])->(df_dx[4x4]) */
+/* parkourbot_e_flight_jac:(x[4],p[11])->(df_dx[4x4]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
@@ -334,7 +352,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][5]=a0;
   if (res[0]!=0) res[0][6]=a0;
   if (res[0]!=0) res[0][7]=a0;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[0]!=0) res[0][8]=a1;
   if (res[0]!=0) res[0][9]=a0;
   if (res[0]!=0) res[0][10]=a0;
@@ -404,7 +422,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_jac_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -412,7 +430,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_jac_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -433,7 +451,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_flight_mass:(x[4],p[10])->(M[2x2]) */
+/* parkourbot_e_flight_mass:(x[4],p[11])->(M[2x2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -441,7 +459,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a0, a1;
   a0=arg[1][0];
   if (res[0]!=0) res[0][0]=a0;
-  a1=0.;
+  a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a1;
   if (res[0]!=0) res[0][2]=a1;
   if (res[0]!=0) res[0][3]=a0;
@@ -506,7 +524,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_mass_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_mass_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -514,7 +532,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_mass_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_mass_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -535,13 +553,13 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_e_flight_guards:(x[4],p[10])->(g[2]) */
+/* parkourbot_e_flight_guards:(x[4],p[11])->(g[2]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4;
-  a0=-5.0000000000000000e-01;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=-CLIMB_R(5.0000000000000000e-01);
   a1=arg[1][2];
   a0=(a0*a1);
   a1=arg[0][0];
@@ -550,11 +568,17 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a4=arg[1][8];
   a3=(a3*a4);
   a4=arg[1][7];
-  a4=cos(a4);
-  a3=(a3*a4);
-  a2=(a2+a3);
+  a5=CLIMB_F(cos)(a4);
+  a5=(a3*a5);
+  a2=(a2+a5);
   if (res[0]!=0) res[0][0]=a2;
   a0=(a0+a1);
+  a1=arg[1][10];
+  a2=arg[0][3];
+  a1=(a1*a2);
+  a4=(a4-a1);
+  a4=CLIMB_F(cos)(a4);
+  a3=(a3*a4);
   a0=(a0+a3);
   if (res[0]!=0) res[0][1]=a0;
   return 0;
@@ -618,7 +642,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_guards_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -626,7 +650,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_guards_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -647,29 +671,36 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_flight_fg:(x[4],pc[13])->(xdot[4],g[2]) */
+/* parkourbot_e_flight_fg:(x[4],pc[15])->(xdot[4],g[2]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3;
+  casadi_real a0, a1, a2, a3, a4;
   a0=arg[0][2];
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0][3];
   if (res[0]!=0) res[0][1]=a0;
-  a0=0.;
-  if (res[0]!=0) res[0][2]=a0;
-  a0=arg[1][10];
-  if (res[0]!=0) res[0][3]=a0;
-  a0=arg[1][11];
-  a1=arg[0][0];
-  a2=(a0-a1);
-  a3=arg[1][12];
-  a2=(a2+a3);
-  if (res[1]!=0) res[1][0]=a2;
-  a0=(a0+a1);
-  a0=(a0+a3);
-  if (res[1]!=0) res[1][1]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][2]=a1;
+  a1=arg[1][11];
+  if (res[0]!=0) res[0][3]=a1;
+  a1=arg[1][12];
+  a2=arg[0][0];
+  a3=(a1-a2);
+  a4=arg[1][14];
+  a3=(a3+a4);
+  if (res[1]!=0) res[1][0]=a3;
+  a1=(a1+a2);
+  a2=arg[1][13];
+  a3=arg[1][7];
+  a4=arg[1][10];
+  a4=(a4*a0);
+  a3=(a3-a4);
+  a3=CLIMB_F(cos)(a3);
+  a2=(a2*a3);
+  a1=(a1+a2);
+  if (res[1]!=0) res[1][1]=a1;
   return 0;
 }
 
@@ -732,16 +763,16 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_fg_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s3;
+    case 0: return casadi_s1;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s6;
+    case 0: return casadi_s1;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -762,7 +793,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_flight_times:(p[10])->(ts_tmax[2]) */
+/* parkourbot_e_flight_times:(p[11])->(ts_tmax[2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -771,9 +802,9 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=arg[0][1];
   a1=arg[0][4];
   a0=(a0/a1);
-  a0=sqrt(a0);
+  a0=CLIMB_F(sqrt)(a0);
   if (res[0]!=0) res[0][0]=a0;
-  a1=40.;
+  a1=CLIMB_R(40.);
   a1=(a1*a0);
   if (res[0]!=0) res[0][1]=a1;
   return 0;
@@ -843,7 +874,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_times_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -864,7 +895,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_pre:(p[10])->(c[4]) */
+/* parkourbot_e_stance_pre:(p[11])->(c[4]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -878,10 +909,10 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=arg[0][0];
   a0=(a0*a2);
   if (res[0]!=0) res[0][1]=a0;
-  a0=2.;
+  a0=CLIMB_R(2.);
   a0=(a0*a2);
   if (res[0]!=0) res[0][2]=a0;
-  a0=5.0000000000000003e-02;
+  a0=CLIMB_R(5.0000000000000003e-02);
   a0=(a0*a1);
   if (res[0]!=0) res[0][3]=a0;
   return 0;
@@ -951,7 +982,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_pre_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_pre_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -972,7 +1003,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_stance_f:(x[6],pc[14])->(xdot[6]) */
+/* parkourbot_e_stance_f:(x[6],pc[15])->(xdot[6]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -984,15 +1015,15 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a1;
   a2=arg[1][5];
   a2=(a2*a0);
-  a3=arg[1][10];
+  a3=arg[1][11];
   a2=(a2-a3);
   a3=arg[1][3];
   a4=arg[0][0];
   a3=(a3*a4);
   a2=(a2+a3);
-  a3=arg[1][11];
+  a3=arg[1][12];
   a5=arg[0][1];
-  a6=sin(a5);
+  a6=CLIMB_F(sin)(a5);
   a6=(a3*a6);
   a2=(a2+a6);
   a6=arg[1][0];
@@ -1011,10 +1042,10 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a7=(a7*a8);
   a2=(a2+a7);
   a3=(a3*a4);
-  a5=cos(a5);
+  a5=CLIMB_F(cos)(a5);
   a3=(a3*a5);
   a2=(a2+a3);
-  a3=arg[1][12];
+  a3=arg[1][13];
   a3=(a3*a1);
   a3=(a3*a4);
   a3=(a3*a0);
@@ -1023,7 +1054,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=(a2/a6);
   a2=(-a2);
   if (res[0]!=0) res[0][3]=a2;
-  a2=0.;
+  a2=CLIMB_R(0.);
   if (res[0]!=0) res[0][4]=a2;
   if (res[0]!=0) res[0][5]=a2;
   return 0;
@@ -1087,15 +1118,15 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_f_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_f_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s8;
+    case 0: return casadi_s6;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_f_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1116,14 +1147,14 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_e_stance_jac:(x[6],p[10])->(df_dx[6x6]) */
+/* parkourbot_e_stance_jac:(x[6],p[11])->(df_dx[6x6]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
-  a00=0.;
+  a00=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
   a01=arg[1][3];
@@ -1141,13 +1172,13 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a05+a05);
   a07=(a04*a06);
   a08=arg[0][1];
-  a09=cos(a08);
+  a09=CLIMB_F(cos)(a08);
   a10=arg[1][4];
   a10=(a10*a02);
   a11=(a09*a10);
   a07=(a07+a11);
   a11=arg[0][2];
-  a12=2.;
+  a12=CLIMB_R(2.);
   a12=(a12*a02);
   a13=(a12*a03);
   a14=(a11*a13);
@@ -1180,13 +1211,13 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10/a02);
   a10=(-a10);
   if (res[0]!=0) res[0][8]=a10;
-  a08=sin(a08);
+  a08=CLIMB_F(sin)(a08);
   a04=(a04*a08);
   a04=(a04/a15);
   if (res[0]!=0) res[0][9]=a04;
   if (res[0]!=0) res[0][10]=a00;
   if (res[0]!=0) res[0][11]=a00;
-  a04=1.;
+  a04=CLIMB_R(1.);
   if (res[0]!=0) res[0][12]=a04;
   if (res[0]!=0) res[0][13]=a00;
   a08=arg[1][5];
@@ -1288,7 +1319,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_jac_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -1296,7 +1327,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_jac_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1317,7 +1348,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_stance_mass:(x[6],p[10])->(M[2x2]) */
+/* parkourbot_e_stance_mass:(x[6],p[11])->(M[2x2]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1325,7 +1356,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a0, a1;
   a0=arg[1][0];
   if (res[0]!=0) res[0][0]=a0;
-  a1=0.;
+  a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a1;
   if (res[0]!=0) res[0][2]=a1;
   a1=arg[0][0];
@@ -1393,7 +1424,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_mass_name_out(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_mass_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -1401,7 +1432,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_mass_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_mass_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
@@ -1422,13 +1453,13 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_e_stance_guards:(x[6],p[10])->(g[2]) */
+/* parkourbot_e_stance_guards:(x[6],p[11])->(g[2]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1, a2;
-  a0=5.0000000000000003e-02;
+  a0=CLIMB_R(5.0000000000000003e-02);
   a1=arg[1][1];
   a0=(a0*a1);
   a2=arg[0][0];
@@ -1497,7 +1528,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_guards_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -1505,7 +1536,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1526,7 +1557,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_stance_fg:(x[6],pc[14])->(xdot[6],g[2]) */
+/* parkourbot_e_stance_fg:(x[6],pc[15])->(xdot[6],g[2]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1538,15 +1569,15 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a1;
   a2=arg[1][5];
   a2=(a2*a0);
-  a3=arg[1][10];
+  a3=arg[1][11];
   a2=(a2-a3);
   a3=arg[1][3];
   a4=arg[0][0];
   a3=(a3*a4);
   a2=(a2+a3);
-  a3=arg[1][11];
+  a3=arg[1][12];
   a5=arg[0][1];
-  a6=sin(a5);
+  a6=CLIMB_F(sin)(a5);
   a6=(a3*a6);
   a2=(a2+a6);
   a6=arg[1][0];
@@ -1565,10 +1596,10 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a7=(a7*a8);
   a2=(a2+a7);
   a3=(a3*a4);
-  a5=cos(a5);
+  a5=CLIMB_F(cos)(a5);
   a3=(a3*a5);
   a2=(a2+a3);
-  a3=arg[1][12];
+  a3=arg[1][13];
   a3=(a3*a1);
   a3=(a3*a4);
   a3=(a3*a0);
@@ -1577,10 +1608,10 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a2/a6);
   a2=(-a2);
   if (res[0]!=0) res[0][3]=a2;
-  a2=0.;
+  a2=CLIMB_R(0.);
   if (res[0]!=0) res[0][4]=a2;
   if (res[0]!=0) res[0][5]=a2;
-  a2=arg[1][13];
+  a2=arg[1][14];
   a2=(a2-a4);
   if (res[1]!=0) res[1][0]=a2;
   a2=arg[1][1];
@@ -1648,16 +1679,16 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_fg_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s8;
+    case 0: return casadi_s6;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s6;
+    case 0: return casadi_s6;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -1678,7 +1709,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_stance_times:(p[10])->(ts_tmax[2]) */
+/* parkourbot_e_stance_times:(p[11])->(ts_tmax[2]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1687,13 +1718,13 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=arg[0][0];
   a1=arg[0][3];
   a0=(a0/a1);
-  a0=sqrt(a0);
+  a0=CLIMB_F(sqrt)(a0);
   if (res[0]!=0) res[0][0]=a0;
-  a0=40.;
+  a0=CLIMB_R(40.);
   a1=arg[0][1];
   a2=arg[0][4];
   a1=(a1/a2);
-  a1=sqrt(a1);
+  a1=CLIMB_F(sqrt)(a1);
   a0=(a0*a1);
   if (res[0]!=0) res[0][1]=a0;
   return 0;
@@ -1763,7 +1794,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_times_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1784,7 +1815,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_contact:(x[6],p[10])->(nt[2]) */
+/* parkourbot_e_stance_contact:(x[6],p[11])->(nt[2]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1794,7 +1825,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a1=arg[0][2];
   a0=(a0*a1);
   a1=arg[0][1];
-  a2=cos(a1);
+  a2=CLIMB_F(cos)(a1);
   a3=(a0*a2);
   a4=arg[1][3];
   a5=arg[1][1];
@@ -1809,7 +1840,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a8=arg[0][3];
   a7=(a7*a8);
   a7=(a7/a6);
-  a1=sin(a1);
+  a1=CLIMB_F(sin)(a1);
   a9=(a7*a1);
   a3=(a3-a9);
   a9=arg[1][9];
@@ -1889,7 +1920,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_contact_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_contact_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -1897,7 +1928,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_contact_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_contact_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1918,16 +1949,16 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_e_guard_collapse_jac:(x[6],p[10])->(dg_dx[1x6]) */
+/* parkourbot_e_guard_collapse_jac:(x[6],p[11])->(dg_dx[1x6]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=-1.;
+  a0=-CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
@@ -1994,7 +2025,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_collapse_jac_name_out(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2002,7 +2033,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2023,16 +2054,16 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_work_bytes(casadi_int *
   return 0;
 }
 
-/* parkourbot_e_guard_fall_back_jac:(x[4],p[10])->(dg_dx[1x4]) */
+/* parkourbot_e_guard_fall_back_jac:(x[4],p[11])->(dg_dx[1x4]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=-1.;
+  a0=-CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
@@ -2097,7 +2128,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_fall_back_jac_name_out(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2105,7 +2136,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2126,16 +2157,16 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_guard_liftoff_jac:(x[6],p[10])->(dg_dx[1x6]) */
+/* parkourbot_e_guard_liftoff_jac:(x[6],p[11])->(dg_dx[1x6]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0;
-  a0=1.;
+  a0=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
   if (res[0]!=0) res[0][3]=a0;
@@ -2202,7 +2233,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_jac_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2210,7 +2241,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2231,7 +2262,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff:(x[6],p[10])->(x_plus[4]) */
+/* parkourbot_e_reset_liftoff:(x[6],p[11])->(x_plus[4]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2240,12 +2271,12 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=arg[0][4];
   a1=arg[0][0];
   a2=arg[0][1];
-  a3=cos(a2);
+  a3=CLIMB_F(cos)(a2);
   a4=(a1*a3);
   a0=(a0+a4);
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[0][5];
-  a2=sin(a2);
+  a2=CLIMB_F(sin)(a2);
   a4=(a1*a2);
   a0=(a0+a4);
   if (res[0]!=0) res[0][1]=a0;
@@ -2321,7 +2352,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_name_out(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2329,7 +2360,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -2350,16 +2381,16 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff_jac:(x[6],p[10])->(dR_dx[4x6]) */
+/* parkourbot_e_reset_liftoff_jac:(x[6],p[11])->(dR_dx[4x6]) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=arg[0][1];
-  a1=cos(a0);
+  a1=CLIMB_F(cos)(a0);
   if (res[0]!=0) res[0][0]=a1;
-  a0=sin(a0);
+  a0=CLIMB_F(sin)(a0);
   if (res[0]!=0) res[0][1]=a0;
   a2=arg[0][3];
   a3=(a0*a2);
@@ -2384,7 +2415,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a2*a0);
   a4=(a4-a2);
   if (res[0]!=0) res[0][7]=a4;
-  a4=0.;
+  a4=CLIMB_R(0.);
   if (res[0]!=0) res[0][8]=a4;
   if (res[0]!=0) res[0][9]=a4;
   if (res[0]!=0) res[0][10]=a1;
@@ -2396,7 +2427,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][14]=a0;
   a1=(a1*a3);
   if (res[0]!=0) res[0][15]=a1;
-  a1=1.;
+  a1=CLIMB_R(1.);
   if (res[0]!=0) res[0][16]=a1;
   if (res[0]!=0) res[0][17]=a4;
   if (res[0]!=0) res[0][18]=a4;
@@ -2466,7 +2497,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_jac_name_out(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2474,7 +2505,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2495,18 +2526,28 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_guard_touchdown_jac:(x[4],p[10])->(dg_dx[1x4]) */
+/* parkourbot_e_guard_touchdown_jac:(x[4],p[11])->(dg_dx[1x4]) */
 static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg;
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0;
-  a0=1.;
+  casadi_real a0, a1, a2, a3;
+  a0=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
-  a0=0.;
+  a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
+  a0=arg[1][1];
+  a1=arg[1][8];
+  a0=(a0*a1);
+  a1=arg[1][7];
+  a2=arg[1][10];
+  a3=arg[0][3];
+  a3=(a2*a3);
+  a1=(a1-a3);
+  a1=CLIMB_F(sin)(a1);
+  a1=(a1*a2);
+  a0=(a0*a1);
   if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
@@ -2569,7 +2610,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_touchdown_jac_name_out(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2577,7 +2618,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2598,7 +2639,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_reset_touchdown:(x[4],p[10])->(x_plus[6]) */
+/* parkourbot_e_reset_touchdown:(x[4],p[11])->(x_plus[6]) */
 static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2609,29 +2650,32 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a0*a1);
   if (res[0]!=0) res[0][0]=a2;
   a3=arg[1][7];
+  a4=arg[1][10];
+  a5=arg[0][3];
+  a4=(a4*a5);
+  a3=(a3-a4);
   if (res[0]!=0) res[0][1]=a3;
-  a4=arg[0][3];
-  a5=sin(a3);
-  a6=(a4*a5);
+  a4=CLIMB_F(sin)(a3);
+  a6=(a5*a4);
   a7=arg[0][2];
-  a3=cos(a3);
+  a3=CLIMB_F(cos)(a3);
   a8=(a7*a3);
   a6=(a6-a8);
   if (res[0]!=0) res[0][2]=a6;
   a7=(a7/a0);
   a7=(a7/a1);
-  a7=(a7*a5);
-  a4=(a4/a0);
-  a4=(a4/a1);
-  a4=(a4*a3);
-  a7=(a7+a4);
-  if (res[0]!=0) res[0][3]=a7;
-  a7=-5.0000000000000000e-01;
-  a4=arg[1][2];
   a7=(a7*a4);
+  a5=(a5/a0);
+  a5=(a5/a1);
+  a5=(a5*a3);
+  a7=(a7+a5);
+  if (res[0]!=0) res[0][3]=a7;
+  a7=-CLIMB_R(5.0000000000000000e-01);
+  a5=arg[1][2];
+  a7=(a7*a5);
   if (res[0]!=0) res[0][4]=a7;
   a7=arg[0][1];
-  a2=(a2*a5);
+  a2=(a2*a4);
   a7=(a7-a2);
   if (res[0]!=0) res[0][5]=a7;
   return 0;
@@ -2695,7 +2739,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_touchdown_name_out(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2703,7 +2747,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -2724,48 +2768,70 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_e_reset_touchdown_jac:(x[4],p[10])->(dR_dx[6x4]) */
+/* parkourbot_e_reset_touchdown_jac:(x[4],p[11])->(dR_dx[6x4]) */
 static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4;
-  a0=0.;
-  if (res[0]!=0) res[0][0]=a0;
-  if (res[0]!=0) res[0][1]=a0;
-  if (res[0]!=0) res[0][2]=a0;
-  if (res[0]!=0) res[0][3]=a0;
-  if (res[0]!=0) res[0][4]=a0;
-  if (res[0]!=0) res[0][5]=a0;
-  if (res[0]!=0) res[0][6]=a0;
-  if (res[0]!=0) res[0][7]=a0;
-  if (res[0]!=0) res[0][8]=a0;
-  if (res[0]!=0) res[0][9]=a0;
-  if (res[0]!=0) res[0][10]=a0;
-  a1=1.;
-  if (res[0]!=0) res[0][11]=a1;
-  if (res[0]!=0) res[0][12]=a0;
-  if (res[0]!=0) res[0][13]=a0;
-  a1=arg[1][7];
-  a2=cos(a1);
-  a3=(-a2);
-  if (res[0]!=0) res[0][14]=a3;
-  a1=sin(a1);
-  a3=arg[1][8];
-  a3=(1./a3);
-  a4=arg[1][1];
-  a3=(a3/a4);
-  a4=(a1*a3);
-  if (res[0]!=0) res[0][15]=a4;
-  if (res[0]!=0) res[0][16]=a0;
-  if (res[0]!=0) res[0][17]=a0;
-  if (res[0]!=0) res[0][18]=a0;
-  if (res[0]!=0) res[0][19]=a0;
-  if (res[0]!=0) res[0][20]=a1;
-  a2=(a2*a3);
-  if (res[0]!=0) res[0][21]=a2;
-  if (res[0]!=0) res[0][22]=a0;
-  if (res[0]!=0) res[0][23]=a0;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  a00=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a00;
+  if (res[0]!=0) res[0][6]=a00;
+  if (res[0]!=0) res[0][7]=a00;
+  if (res[0]!=0) res[0][8]=a00;
+  if (res[0]!=0) res[0][9]=a00;
+  if (res[0]!=0) res[0][10]=a00;
+  a01=CLIMB_R(1.);
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a00;
+  if (res[0]!=0) res[0][13]=a00;
+  a01=arg[1][7];
+  a02=arg[1][10];
+  a03=arg[0][3];
+  a04=(a02*a03);
+  a01=(a01-a04);
+  a04=CLIMB_F(cos)(a01);
+  a05=(-a04);
+  if (res[0]!=0) res[0][14]=a05;
+  a01=CLIMB_F(sin)(a01);
+  a05=arg[1][8];
+  a06=(CLIMB_R(1.)/a05);
+  a07=arg[1][1];
+  a06=(a06/a07);
+  a08=(a01*a06);
+  if (res[0]!=0) res[0][15]=a08;
+  if (res[0]!=0) res[0][16]=a00;
+  if (res[0]!=0) res[0][17]=a00;
+  if (res[0]!=0) res[0][18]=a00;
+  a08=(-a02);
+  if (res[0]!=0) res[0][19]=a08;
+  a08=(a04*a02);
+  a09=(a03*a08);
+  a09=(a01-a09);
+  a10=arg[0][2];
+  a01=(a01*a02);
+  a02=(a10*a01);
+  a09=(a09-a02);
+  if (res[0]!=0) res[0][20]=a09;
+  a04=(a04*a06);
+  a03=(a03/a07);
+  a03=(a03/a05);
+  a03=(a03*a01);
+  a04=(a04+a03);
+  a10=(a10/a07);
+  a10=(a10/a05);
+  a10=(a10*a08);
+  a04=(a04-a10);
+  if (res[0]!=0) res[0][21]=a04;
+  if (res[0]!=0) res[0][22]=a00;
+  a07=(a07*a05);
+  a07=(a07*a08);
+  if (res[0]!=0) res[0][23]=a07;
   return 0;
 }
 
@@ -2827,7 +2893,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_touchdown_jac_name_out(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s1;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2835,7 +2901,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2856,59 +2922,99 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_section_touchdown_to:(s[2],p[10])->(x[6],dx_ds[6x2]) */
+/* parkourbot_e_section_touchdown_to:(s[2],p[11])->(x[6],dx_ds[6x2]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
-  a0=arg[1][1];
-  a1=arg[1][8];
-  a0=(a0*a1);
-  if (res[0]!=0) res[0][0]=a0;
-  a1=arg[1][7];
-  if (res[0]!=0) res[0][1]=a1;
-  a2=cos(a1);
-  a3=(a0*a2);
-  a4=(a2*a3);
-  a1=sin(a1);
-  a0=(a0*a1);
-  a5=(a0*a1);
-  a4=(a4+a5);
-  a3=(a3/a4);
-  a5=arg[0][0];
-  a6=(a3*a5);
-  a7=(a0/a4);
-  a8=arg[0][1];
-  a9=(a7*a8);
-  a6=(a6+a9);
-  if (res[0]!=0) res[0][2]=a6;
-  a2=(a2/a4);
-  a8=(a2*a8);
-  a1=(a1/a4);
-  a5=(a1*a5);
-  a8=(a8-a5);
-  if (res[0]!=0) res[0][3]=a8;
-  a8=-5.0000000000000000e-01;
-  a5=arg[1][2];
-  a8=(a8*a5);
-  if (res[0]!=0) res[0][4]=a8;
-  a0=(-a0);
-  if (res[0]!=0) res[0][5]=a0;
-  a0=0.;
-  if (res[1]!=0) res[1][0]=a0;
-  if (res[1]!=0) res[1][1]=a0;
-  if (res[1]!=0) res[1][2]=a3;
-  a1=(-a1);
-  if (res[1]!=0) res[1][3]=a1;
-  if (res[1]!=0) res[1][4]=a0;
-  if (res[1]!=0) res[1][5]=a0;
-  if (res[1]!=0) res[1][6]=a0;
-  if (res[1]!=0) res[1][7]=a0;
-  if (res[1]!=0) res[1][8]=a7;
-  if (res[1]!=0) res[1][9]=a2;
-  if (res[1]!=0) res[1][10]=a0;
-  if (res[1]!=0) res[1][11]=a0;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[1][1];
+  a01=arg[1][8];
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[1][7];
+  a02=arg[1][10];
+  a03=arg[0][1];
+  a04=(a02*a03);
+  a01=(a01-a04);
+  if (res[0]!=0) res[0][1]=a01;
+  a04=CLIMB_F(cos)(a01);
+  a05=(a00*a04);
+  a06=(a04*a05);
+  a01=CLIMB_F(sin)(a01);
+  a07=(a00*a01);
+  a08=(a07*a01);
+  a06=(a06+a08);
+  a08=(a05/a06);
+  a09=arg[0][0];
+  a10=(a08*a09);
+  a11=(a07/a06);
+  a12=(a11*a03);
+  a10=(a10+a12);
+  if (res[0]!=0) res[0][2]=a10;
+  a10=(a04/a06);
+  a12=(a10*a03);
+  a13=(a01/a06);
+  a14=(a13*a09);
+  a12=(a12-a14);
+  if (res[0]!=0) res[0][3]=a12;
+  a12=-CLIMB_R(5.0000000000000000e-01);
+  a14=arg[1][2];
+  a12=(a12*a14);
+  if (res[0]!=0) res[0][4]=a12;
+  a12=(-a07);
+  if (res[0]!=0) res[0][5]=a12;
+  a12=CLIMB_R(0.);
+  if (res[1]!=0) res[1][0]=a12;
+  if (res[1]!=0) res[1][1]=a12;
+  if (res[1]!=0) res[1][2]=a08;
+  a14=(-a13);
+  if (res[1]!=0) res[1][3]=a14;
+  if (res[1]!=0) res[1][4]=a12;
+  if (res[1]!=0) res[1][5]=a12;
+  if (res[1]!=0) res[1][6]=a12;
+  a14=(-a02);
+  if (res[1]!=0) res[1][7]=a14;
+  a14=(a01*a02);
+  a15=(a00*a14);
+  a16=(a15/a06);
+  a08=(a08/a06);
+  a05=(a05*a14);
+  a15=(a04*a15);
+  a05=(a05+a15);
+  a04=(a04*a02);
+  a00=(a00*a04);
+  a01=(a01*a00);
+  a07=(a07*a04);
+  a01=(a01+a07);
+  a05=(a05-a01);
+  a08=(a08*a05);
+  a16=(a16-a08);
+  a16=(a09*a16);
+  a08=(a00/a06);
+  a01=(a11/a06);
+  a01=(a01*a05);
+  a08=(a08+a01);
+  a08=(a03*a08);
+  a11=(a11-a08);
+  a16=(a16+a11);
+  if (res[1]!=0) res[1][8]=a16;
+  a14=(a14/a06);
+  a16=(a10/a06);
+  a16=(a16*a05);
+  a14=(a14-a16);
+  a03=(a03*a14);
+  a03=(a03+a10);
+  a04=(a04/a06);
+  a13=(a13/a06);
+  a13=(a13*a05);
+  a04=(a04+a13);
+  a09=(a09*a04);
+  a03=(a03+a09);
+  if (res[1]!=0) res[1][9]=a03;
+  if (res[1]!=0) res[1][10]=a12;
+  if (res[1]!=0) res[1][11]=a00;
   return 0;
 }
 
@@ -2971,7 +3077,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_section_touchdown_to_name_out(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s5;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2979,8 +3085,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsit
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s14;
+    case 0: return casadi_s6;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -3001,7 +3107,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_work_bytes(casadi_int
   return 0;
 }
 
-/* parkourbot_e_section_touchdown_from:(x[6],p[10])->(s[2],ds_dx[2x6]) */
+/* parkourbot_e_section_touchdown_from:(x[6],p[11])->(s[2],ds_dx[2x6]) */
 static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3009,12 +3115,12 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=arg[0][2];
   a1=arg[0][1];
-  a2=cos(a1);
+  a2=CLIMB_F(cos)(a1);
   a3=(a0*a2);
   a4=arg[0][3];
   a5=arg[0][0];
   a6=(a4*a5);
-  a1=sin(a1);
+  a1=CLIMB_F(sin)(a1);
   a7=(a6*a1);
   a3=(a3-a7);
   if (res[0]!=0) res[0][0]=a3;
@@ -3037,7 +3143,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][6]=a1;
   a2=(a2*a5);
   if (res[1]!=0) res[1][7]=a2;
-  a2=0.;
+  a2=CLIMB_R(0.);
   if (res[1]!=0) res[1][8]=a2;
   if (res[1]!=0) res[1][9]=a2;
   if (res[1]!=0) res[1][10]=a2;
@@ -3104,7 +3210,7 @@ CASADI_SYMBOL_EXPORT const char* parkourbot_e_section_touchdown_from_name_out(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -3112,8 +3218,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_spars
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
-    case 1: return casadi_s15;
+    case 0: return casadi_s5;
+    case 1: return casadi_s13;
     default: return 0;
   }
 }

@@ -1,6 +1,7 @@
 """Orbit diagrams by forward iteration: many initial conditions per parameter value, transient
 discarded, attractors told apart and counted, their period detected, and for each its climb
-per leap and largest Lyapunov exponent.
+per leap and largest Lyapunov exponent: exact on a periodic attractor (log|mu| / k from the
+monodromy of the k-fold map at the attractor), Benettin's estimate on the others.
 
 All forward iteration goes through planner.sim.batch.batch_map (every value x initial condition
 in one call per recorded leap, the transient in one call), so the compiled engine is used
@@ -16,9 +17,10 @@ import numpy as np
 
 from ..sim.batch import batch_map
 from ..sim.hybrid import Simulator
-from .lyapunov import lyapunov_spectrum, section_step
-from ..sim.model import ModelError
+from .lyapunov import lyapunov_spectrum, periodic_exponents, section_step
+from ..sim.model import ModelError, param_value
 from ..sim.poincare import Section, _height, poincare_map
+from ..sim.progress import Progress
 
 
 @dataclass
@@ -195,7 +197,10 @@ def _attractor_quantities(model, section, Pv, points, lyapunov_leaps, strict_ent
         if lyapunov_leaps:
             try:
                 step = section_step(model, section, Pv[iv], sim=sim, engine=engine)
-                exps, _x = lyapunov_spectrum(step, s, lyapunov_leaps)
+                if a.period:
+                    exps, _mu, _s = periodic_exponents(step, s, a.period, diff=section.diff)
+                else:
+                    exps, _x = lyapunov_spectrum(step, s, lyapunov_leaps)
                 a.lyapunov = float(exps[0])
             except ModelError:
                 a.lyapunov = None
@@ -219,9 +224,37 @@ def sweep_to_dict(model_name, parameter, points, engine=None, state_names=None):
         "model": model_name, "parameter": parameter,
         **({"state_names": state_names} if state_names else {}),
         **({"engine": engine} if engine else {}),
+        "lyapunov_method": "exact on periodic attractors (log|multiplier| / period from the monodromy); "
+                           "Benettin's estimate over --lyapunov-leaps on the others",
         "points": [{"value": q.value,
                     "attractors": [{"period": a.period, "points": [[float(x) for x in pt] for pt in a.points],
                                     "climb_per_leap": a.climb_per_leap, "lyapunov": a.lyapunov, "count": a.count}
                                    for a in q.attractors],
                     "lost": q.lost} for q in points],
     }
+
+
+def sweep_diagram(model, section: str, p, name: str, interval, ics=20, guesses=None, leaps=300, discard=200,
+                  lyapunov_leaps=100, strict_entry=True):
+    """`climb sweep`: (the dict of sweep_to_dict, number of initial conditions) of the orbit diagram
+    in `name` over interval (A, B, STEP), from the guesses and a Sobol sample of the section's
+    search box (`ics` in all, at least the guesses)."""
+    param_value(model, p, name)
+    a, b, step = interval
+    values = np.arange(min(a, b), max(a, b) + step * 1e-9, step)
+    if len(values) > 100000:
+        raise ModelError(f"--range gives {len(values)} values; use a larger STEP")
+    sec = Section(model, section)
+    guesses = guesses or []
+    for g in guesses:
+        if len(g) != len(sec.state_names):
+            raise ModelError(f"a guess needs {len(sec.state_names)} values ({', '.join(sec.state_names)}), "
+                             f"got {len(g)}")
+    n_box = max(ics - len(guesses), 0)
+    starts = np.array(guesses, dtype=float).reshape(-1, len(sec.state_names))
+    if n_box:
+        starts = np.vstack([starts, initial_conditions(model, sec, p, n_box)])
+    with Progress(leaps, f"sweeping {name}") as bar:
+        pts, engine = orbit_diagram(model, sec, p, name, values, ics=starts, leaps=leaps, discard=discard,
+                                    lyapunov_leaps=lyapunov_leaps, strict_entry=strict_entry, progress=bar)
+    return sweep_to_dict(model.name, name, pts, engine=engine, state_names=sec.state_names), len(starts)

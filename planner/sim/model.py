@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -132,11 +133,62 @@ class Model:
         return self.desc["phases"][phase]["state"]
 
 
+MODELS_ENV = "CLIMB_MODELS"     # an os.pathsep-separated list of folders of derived models
+
+
+def model_search_path(models=None) -> list:
+    """Where a model name is looked for, in order: the --models folders (`models`: one folder or
+    a list), the CLIMB_MODELS folders, then the built-in generated/."""
+    if models is None:
+        dirs = []
+    elif isinstance(models, (str, os.PathLike)):
+        dirs = [models]
+    else:
+        dirs = list(models)
+    dirs += [d for d in os.environ.get(MODELS_ENV, "").split(os.pathsep) if d]
+    return [Path(d) for d in dirs] + [GENERATED]
+
+
+def _looks_like_path(name: str) -> bool:
+    seps = [os.sep] + ([os.altsep] if os.altsep else [])
+    return any(c in name for c in seps) or name.startswith(".") or name.endswith(".toml")
+
+
+def resolve_model(name, models=None) -> Path:
+    """The folder of a derived model (the one with its model.json).
+
+    `name` is a built-in model name, a name found in one of the `models` folders or the
+    CLIMB_MODELS folders (where `climb derive SPEC --out DIR` put it: DIR/<name>/), or a path to
+    the model's folder, relative or absolute. A name is looked for in model_search_path(models)
+    in order, then as a folder of the working directory. The error says where it looked."""
+    text = str(name)
+    if not text.strip():
+        raise ModelError("no model given (a built-in name, a name in --models DIR, or a path)")
+    if text.endswith(".toml"):
+        raise ModelError(f"{text} is a spec file: derive it first (climb derive {text} --out DIR), "
+                         "then give the model as DIR/<name> or with --models DIR")
+    if isinstance(name, os.PathLike) or _looks_like_path(text):
+        path = Path(text).expanduser()
+        if (path / "model.json").is_file():
+            return path.resolve()
+        why = "no such folder" if not path.exists() else "no model.json there"
+        raise ModelError(f"no model at {text} ({why}; climb derive SPEC --out DIR writes DIR/<name>/)")
+    searched = model_search_path(models)
+    for d in searched:
+        if (d / text / "model.json").is_file():
+            return (d / text).resolve()
+    if (Path(text) / "model.json").is_file():
+        return Path(text).resolve()
+    user = [str(d) for d in searched if d != GENERATED]
+    where = (f"in {', '.join(user)} (--models, {MODELS_ENV}), " if user else "") + f"in the built-in models {GENERATED}"
+    raise ModelError(f"unknown model '{text}': looked for {text}/model.json {where} and in the working directory "
+                     f"(built-in: {', '.join(available_models()) or 'none; run climb derive --all'}; "
+                     f"a derived model: --models DIR, {MODELS_ENV} or its folder's path)")
+
+
 @lru_cache(maxsize=None)
-def _load(name: str, root: str | None = None):
-    path = (Path(root) if root else GENERATED) / name
-    if not (path / "model.json").exists():
-        raise ModelError(f"unknown model '{name}' (available: {', '.join(available_models()) or 'none; run climb derive --all'})")
+def _load(path: str):
+    path = Path(path)
     desc = json.loads((path / "model.json").read_text())
     order = json.loads((path / "manifest.json").read_text())["function_order"]
     des = ca.FileDeserializer(str(path / "functions.casadi"))
@@ -146,9 +198,121 @@ def _load(name: str, root: str | None = None):
     return desc, funcs, path
 
 
-def load_model(name: str, root=None) -> Model:
-    """A model from generated/ (or from `root`, where `climb derive SPEC --out ROOT` wrote it)."""
-    desc, funcs, path = _load(name, None if root is None else str(root))
-    m = Model(name, desc, funcs, path)
+def model_reference(model: Model):
+    """(name, root) with which load_model(name, root=root) loads `model` again (in a worker
+    process): (its name, None) for a built-in model, else its folder's name and parent."""
+    if model.path.parent == GENERATED.resolve():
+        return model.name, None
+    return model.path.name, str(model.path.parent)
+
+
+def load_model(name, root=None, models=None) -> Model:
+    """A derived model: `name` as resolve_model reads it (a built-in name, a name in the `models`
+    folders or CLIMB_MODELS, or a path); with `root`, the model root/name (where
+    `climb derive SPEC --out ROOT` wrote it). Its name is the spec's (model.json), which the
+    compiled engine's symbols carry, whatever the folder is called."""
+    if root is not None:
+        path = Path(root) / str(name)
+        if not (path / "model.json").is_file():
+            raise ModelError(f"unknown model '{name}': no {path / 'model.json'}")
+        path = path.resolve()
+    else:
+        path = resolve_model(name, models)
+    desc, funcs, path = _load(str(path))
+    m = Model(desc.get("name", path.name), desc, funcs, path)
     m.params = m.default_params()
     return m
+
+
+# -- parameters and values given as text (the command line's --set, --range, --guess, --section) --------
+def parse_settings(items) -> dict:
+    """['NAME=VALUE', ...] (repeated --set) -> {NAME: 'VALUE'}; the values are parsed by with_params."""
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ModelError(f"--set expects NAME=VALUE, got '{item}'")
+        k, v = item.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def parse_interval(text: str, what: str, step: bool = False) -> list:
+    """'A:B' (or 'A:B:STEP' with step) -> [A, B(, STEP)] in SI, angles also as 30deg; the ends
+    finite and different, STEP positive. `what` names the option in the messages."""
+    parts = text.split(":")
+    if step and len(parts) != 3:
+        raise ModelError(f"{what} expects A:B:STEP, got '{text}'")
+    try:
+        vals = [parse_value(what, v) for v in parts]
+    except ModelError as exc:
+        if "finite" in str(exc):
+            raise ModelError(f"{what}: the ends must be finite and different, got '{text}'") from None
+        raise ModelError(f"{what} expects A:B{':STEP' if step else ''} with numbers (angles also as 30deg), "
+                         f"got '{text}'") from None
+    if len(vals) != (3 if step else 2):
+        raise ModelError(f"{what} expects A:B{':STEP' if step else ''}, got '{text}'")
+    if vals[0] == vals[1]:
+        raise ModelError(f"{what}: the ends must be finite and different, got '{text}'")
+    if step and not vals[2] > 0:
+        raise ModelError(f"{what}: STEP must be positive, got '{text}'")
+    return vals
+
+
+def parse_guesses(items):
+    """['V1,V2,...', ...] (repeated --guess; commas or spaces) -> [[V1, V2, ...], ...], or None."""
+    out = []
+    for g in items or []:
+        try:
+            out.append([float(v) for v in g.replace(",", " ").split()])
+        except ValueError:
+            raise ModelError(f"--guess expects numbers separated by commas, got '{g}'") from None
+    return out or None
+
+
+def split_controls(model: Model, settings: dict):
+    """NAME_L / NAME_R settings become alternating per-leap controls (odd jumps L, even R):
+    (the other settings, [left, right] or None)."""
+    base, left, right = {}, {}, {}
+    for k, v in settings.items():
+        if k not in model.param_names and k not in model.group_names and k[-2:] in ("_L", "_R") \
+                and (k[:-2] in model.param_names or k[:-2] in model.group_names):
+            (left if k.endswith("_L") else right)[k[:-2]] = v
+        else:
+            base[k] = v
+    if not left and not right:
+        return base, None
+    return base, [left, right]
+
+
+def model_with_settings(name: str, settings: dict, models=None):
+    """(model, parameter vector, per-leap controls or None) of a named model with settings
+    applied; the controls are checked here too, for a clear error before any run. `models`:
+    further folders of derived models (resolve_model)."""
+    m = load_model(name, models=models)
+    base, controls = split_controls(m, settings)
+    p = m.with_params(base)
+    for c in controls or ():
+        m.with_params(c, base=p)
+    return m, p, controls
+
+
+def param_value(model: Model, p, name: str) -> float:
+    """The value of a parameter or nondimensional group at parameter vector p."""
+    if name in model.param_names:
+        return float(p[model.param_index(name)])
+    if name in model.group_names:
+        return float(model.groups(p)[model.group_names.index(name)])
+    valid = model.param_names + [g for g in model.group_names if g not in model.param_names]
+    raise ModelError(f"unknown parameter '{name}' for model {model.name} (valid: {', '.join(valid)})")
+
+
+def section_name(model: Model, name: str | None = None) -> str:
+    """`name` if the model has that Poincare section, else (name None) its first section."""
+    secs = list(model.desc.get("section_order") or model.desc["sections"])
+    if not secs:
+        raise ModelError(f"model {model.name} has no Poincare section")
+    if name:
+        if name not in secs:
+            raise ModelError(f"model {model.name} has no section '{name}' (valid: {', '.join(secs)})")
+        return name
+    return secs[0]

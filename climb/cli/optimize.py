@@ -40,7 +40,10 @@ def _positive_int(text):
 
 
 def run(args):
-    from climb.cli import CliError, _emit_json, _settings
+    from climb.planner.sim.model import parse_settings as _settings
+
+    from .errors import CliError
+    from .output import emit_json as _emit_json
     from climb.planner.optimize.quantities import QUANTITIES
     objective, sense = (args.maximize, 1) if args.maximize else (args.minimize, -1) if args.minimize else (None, 1)
     if not args.vary:
