@@ -274,11 +274,11 @@ def test_parkourbot_box_bounds_bind_with_their_gains():
 
 
 def test_pareto_front_trades_one_quantity_for_the_other():
-    """ParkourBot at d = 0.35 m: climb per leap against max |multiplier|; every point verified, the
+    """ParkourBot at d = 0.5167 m (Sec 6.4): climb per leap against max |multiplier|; every point verified, the
     front monotone (more climb costs stability), the epsilon bound binding at the inner points."""
     from climb.planner.optimize.pareto import pareto_front
     d = pareto_front("parkourbot", "climb_per_leap", "max_abs_multiplier", points=4,
-                     vary=["psi0=0.2:0.65", "zeta0_hat=0.8:0.95"], settings={"d": 0.35}, starts=2)
+                     vary=["psi0=0.2:0.65", "zeta0_hat=0.8:0.95"], settings={"d": 0.5167}, starts=2)
     pts = sorted(d["points"], key=lambda q: q["max_abs_multiplier"])
     assert len(pts) == 4 and all(q["verified"] for q in pts)
     climb = [q["climb_per_leap"] for q in pts]
