@@ -83,7 +83,12 @@ def cmd_sweep(args):
         for at in q["attractors"]:
             per = "no period" if at["period"] is None else f"period {at['period']}"
             climb = "" if at["climb_per_leap"] is None else f", climb {at['climb_per_leap'] * 1e3:.3f} mm/leap"
-            lyap = "" if at["lyapunov"] is None else f", Lyapunov {at['lyapunov']:.4f}"
+            lyap = ""
+            if at["lyapunov"] is not None:
+                per_s = at["lyapunov_exponents_per_second"]
+                lyap = (f", Lyapunov {at['lyapunov']:.4f}/leap"
+                        + ("" if not per_s or per_s[0] is None else f" ({per_s[0]:.4f}/s)")
+                        + f" [{at['lyapunov_method']}]")
             parts.append(f"{per} x{at['count']}{climb}{lyap}")
         lost = ", ".join(f"{k} x{v}" for k, v in q["lost"].items())
         print(f"  {args.param} = {q['value']:.6g}: " + ("; ".join(parts) or "no attractor")

@@ -14,12 +14,24 @@ the saltation at every impact): the compiled engine's where it runs, else
 planner.sim.poincare.monodromy along the event-located CasADi trajectory, so the exponents are
 correct across the resets. Units: per leap (iterate of the section map),
 as in the thesis's Eq 2.8; divide by the mean leap time for per second.
+
+attractor_exponents is what `climb sweep` reports for one attractor: on a periodic one the
+exact exponents from the monodromy of the orbit that shooting finds from it
+(planner.sim.shooting.find_fixed_point, the search `climb fixed-point` runs), so the sweep and
+`climb fixed-point` give the same multipliers; on the others Benettin's estimate.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..sim.model import ModelError
+
+# a multiplier this small relative to the largest is a direction the map collapses (the
+# section's images lie on a lower-dimensional surface): its exact value is 0 and what the product
+# of monodromies leaves there is rounding, so its exponent is reported as -inf, as Benettin's is
+ZERO_MULTIPLIER = 1e-12
 
 
 def lyapunov_spectrum(step, x0, iterations, discard=0, frame=None):
@@ -123,3 +135,72 @@ def largest_exponent(model, section, s0, p, iterations=200, discard=0, sim=None,
     """The largest Lyapunov exponent (per leap) of the section map from s0."""
     exps, _x = lyapunov_spectrum(section_step(model, section, p, sim=sim, engine=engine), s0, iterations, discard)
     return float(exps[0])
+
+
+@dataclass
+class Exponents:
+    """All Lyapunov exponents of an attractor of a section map, largest first."""
+    per_leap: np.ndarray          # per iterate of the section map; -inf: a collapsed direction
+    per_second: np.ndarray | None  # per_leap / the mean leap duration over the orbit used
+    method: str                   # "exact monodromy of the period-N orbit" or "Benettin over n leaps"
+    leap_time: float | None       # that mean leap duration [s]
+    multipliers: np.ndarray | None = None   # exact method: the eigenvalues of the period's monodromy
+
+
+def exponents_of_multipliers(multipliers, period):
+    """log|mu_i| / period, largest first; a multiplier below ZERO_MULTIPLIER times the largest
+    modulus (at least 1) gives -inf."""
+    a = np.abs(np.asarray(multipliers))
+    floor = ZERO_MULTIPLIER * max(1.0, float(np.max(a)) if a.size else 1.0)
+    with np.errstate(divide="ignore"):
+        return np.sort(np.where(a > floor, np.log(np.where(a > floor, a, 1.0)), -np.inf) / period)[::-1]
+
+
+def _duration(model, section, s, p, leaps, sim):
+    """Seconds of `leaps` section maps from s (the map starts at t = 0); None if the orbit is lost."""
+    from ..sim.poincare import poincare_map
+    r = poincare_map(model, section, s, p, leaps=leaps, sim=sim, record=False)
+    times = [ev.t for ev in r.trajectory.events if ev.guard == section.guard] if r.ok else []
+    return float(times[-1]) if times else None
+
+
+def _same_orbit(section, s, points, tol):
+    return any(np.max(np.abs(section.diff(s, q))) <= tol * (1.0 + float(np.max(np.abs(q)))) for q in points)
+
+
+def attractor_exponents(model, section, s, p, period, benettin_leaps, sim=None, engine="auto"):
+    """Exponents of the attractor through section point s: period k (an int) gives the exact
+    exponents log|mu_i| / k per leap and log|mu_i| / T per second (T: the period's duration),
+    mu_i the multipliers of the period-k orbit that shooting (find_fixed_point, from s) finds
+    through s; if shooting finds none there, Newton on the k-fold map with the same exact
+    monodromy (periodic_exponents). period None: Benettin over benettin_leaps leaps from s, per
+    second over those leaps' duration. Raises ModelError if the orbit is lost."""
+    from ..sim.hybrid import Simulator
+    from ..sim.poincare import NoOrbit, Section
+    from ..sim.shooting import find_fixed_point, generic_quantities
+    section = section if isinstance(section, Section) else Section(model, section)
+    sim = sim or Simulator(model)
+    if period:
+        method = f"exact monodromy of the period-{period} orbit"
+        try:
+            o = find_fixed_point(model, section.name, p, period=period, guesses=[s], search="first",
+                                 strict_entry=sim.strict_entry)
+            # the attractor's points are periodic to the sweep's period test (1e-6 of the box)
+            if not _same_orbit(section, s, o.points, 1e-4):
+                raise NoOrbit("shooting from the attractor converged to another orbit")
+            mu = np.asarray(o.multipliers)
+            T = generic_quantities(o)["period_duration"]
+        except (NoOrbit, ModelError) as exc:
+            step = section_step(model, section, p, sim=sim, engine=engine)
+            _e, mu, s_fixed = periodic_exponents(step, s, period, diff=section.diff)
+            T = _duration(model, section, s_fixed, p, period, sim)
+            method += f" (Newton on the {period}-fold map: {exc})"
+        per_leap = exponents_of_multipliers(mu, period)
+        per_second = None if not T else exponents_of_multipliers(mu, T)
+        return Exponents(per_leap, per_second, method, None if not T else T / period, mu)
+    step = section_step(model, section, p, sim=sim, engine=engine)
+    per_leap, _x = lyapunov_spectrum(step, s, benettin_leaps)
+    T = _duration(model, section, s, p, benettin_leaps, sim)
+    leap_time = None if not T else T / benettin_leaps
+    return Exponents(per_leap, None if leap_time is None else per_leap / leap_time,
+                     f"Benettin over {benettin_leaps} leaps", leap_time)

@@ -1,7 +1,9 @@
 """Orbit diagrams by forward iteration: many initial conditions per parameter value, transient
 discarded, attractors told apart and counted, their period detected, and for each its climb
-per leap and largest Lyapunov exponent: exact on a periodic attractor (log|mu| / k from the
-monodromy of the k-fold map at the attractor), Benettin's estimate on the others.
+per leap and Lyapunov exponents (all of them, per leap and per second): exact on a periodic
+attractor (log|mu_i| / k, mu_i the multipliers of the period-k orbit that shooting finds from
+the attractor, as `climb fixed-point` would), Benettin's estimate on the others; each
+attractor names its method.
 
 All forward iteration goes through planner.sim.batch.batch_map (every value x initial condition
 in one call per recorded leap, the transient in one call), so the compiled engine is used
@@ -17,7 +19,7 @@ import numpy as np
 
 from ..sim.batch import batch_map
 from ..sim.hybrid import Simulator
-from .lyapunov import lyapunov_spectrum, periodic_exponents, section_step
+from .lyapunov import attractor_exponents
 from ..sim.model import ModelError, param_value
 from ..sim.poincare import Section, _height, poincare_map
 from ..sim.progress import Progress
@@ -29,8 +31,9 @@ class Attractor:
     points: np.ndarray              # the recorded section points of the representative (period k: k points)
     count: int                      # initial conditions that end on it
     climb_per_leap: float | None
-    lyapunov: float | None
+    lyapunov: float | None          # the largest exponent, per leap
     members: list = field(default_factory=list, repr=False)
+    exponents: object = None        # planner.analysis.lyapunov.Exponents: all of them, the method
 
 
 @dataclass
@@ -196,14 +199,11 @@ def _attractor_quantities(model, section, Pv, points, lyapunov_leaps, strict_ent
         a.climb_per_leap = climb_rate(model, section, s, Pv[iv], a.period or 20, sim)
         if lyapunov_leaps:
             try:
-                step = section_step(model, section, Pv[iv], sim=sim, engine=engine)
-                if a.period:
-                    exps, _mu, _s = periodic_exponents(step, s, a.period, diff=section.diff)
-                else:
-                    exps, _x = lyapunov_spectrum(step, s, lyapunov_leaps)
-                a.lyapunov = float(exps[0])
+                a.exponents = attractor_exponents(model, section, s, Pv[iv], a.period, lyapunov_leaps, sim=sim,
+                                                  engine=engine)
+                a.lyapunov = float(a.exponents.per_leap[0])
             except ModelError:
-                a.lyapunov = None
+                a.lyapunov = a.exponents = None
 
     threads = 1
     if engine_used == "compiled" and len(jobs) > 1:
@@ -218,17 +218,37 @@ def _attractor_quantities(model, section, Pv, points, lyapunov_leaps, strict_ent
         list(pool.map(one, jobs))
 
 
+def _finite_or_none(values):
+    return None if values is None else [float(v) if np.isfinite(v) else None for v in values]
+
+
+def exponents_to_dict(e):
+    """An attractor's Exponents in JSON (-inf, a collapsed direction, as null)."""
+    if e is None:
+        return {"lyapunov_method": None, "lyapunov_exponents": None, "lyapunov_exponents_per_second": None,
+                "leap_time": None}
+    return {"lyapunov_method": e.method, "lyapunov_exponents": _finite_or_none(e.per_leap),
+            "lyapunov_exponents_per_second": _finite_or_none(e.per_second), "leap_time": e.leap_time}
+
+
+LYAPUNOV_UNITS = ("lyapunov (the largest) and lyapunov_exponents: per leap (iterate of the section map); "
+                  "lyapunov_exponents_per_second: per second (per leap over leap_time, the mean leap duration "
+                  "of the orbit used); null: -inf, a direction the map collapses. lyapunov_method: exact "
+                  "(log|multiplier| / period from the monodromy of the orbit shooting finds) on periodic "
+                  "attractors, Benettin's estimate over --lyapunov-leaps on the others")
+
+
 def sweep_to_dict(model_name, parameter, points, engine=None, state_names=None):
     """The JSON form of `climb sweep`."""
     return {
         "model": model_name, "parameter": parameter,
         **({"state_names": state_names} if state_names else {}),
         **({"engine": engine} if engine else {}),
-        "lyapunov_method": "exact on periodic attractors (log|multiplier| / period from the monodromy); "
-                           "Benettin's estimate over --lyapunov-leaps on the others",
+        "lyapunov_units": LYAPUNOV_UNITS,
         "points": [{"value": q.value,
                     "attractors": [{"period": a.period, "points": [[float(x) for x in pt] for pt in a.points],
-                                    "climb_per_leap": a.climb_per_leap, "lyapunov": a.lyapunov, "count": a.count}
+                                    "climb_per_leap": a.climb_per_leap, "lyapunov": a.lyapunov,
+                                    **exponents_to_dict(a.exponents), "count": a.count}
                                    for a in q.attractors],
                     "lost": q.lost} for q in points],
     }
