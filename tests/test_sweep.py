@@ -4,7 +4,10 @@ planner.analysis.spectra) against independent sources.
 * Lyapunov spectra of analytic maps: the logistic map at r = 4 (ln 2), the Henon map
   (sum of the exponents = ln b exactly, largest 0.419 from the literature);
 * the DSAC's largest exponent at a stable period-1 orbit = ln max|mu| of the shooting
-  multipliers (a fixed point's exponents are the logs of its multipliers' moduli);
+  multipliers (a fixed point's exponents are the logs of its multipliers' moduli): the sweep's
+  exact exponents against `climb fixed-point --json`, Benettin's estimate converging to them as
+  the orbit lengthens, and Benettin where no period is detected (Richardson's extrapolation of
+  two orbit lengths against the exact value: its error is c / n on a fixed point);
 * the orbit diagram at omega = 10 (one period-1 attractor: the shooting fixed point, its
   climb per leap from orbit_at) and at omega = 23.3 (the period-1 gait and the period-2
   "limping" gait coexist: two attractors from two initial conditions);
@@ -161,7 +164,13 @@ def test_cli_sweep_json(tmp_path):
     for q in d["points"]:
         a = q["attractors"][0]
         assert a["period"] == 1 and a["count"] >= 1 and a["lyapunov"] < 0
-        assert set(a) == {"period", "points", "climb_per_leap", "lyapunov", "count"}
+        assert set(a) == {"period", "points", "climb_per_leap", "lyapunov", "count", "lyapunov_method",
+                          "lyapunov_exponents", "lyapunov_exponents_per_second", "leap_time"}
+        assert a["lyapunov_method"] == "exact monodromy of the period-1 orbit"
+        # the symmetric period-1 gait is locked to the drive: one leap is half its period, pi / omega
+        assert abs(a["leap_time"] - np.pi / q["value"]) < 1e-9
+        assert abs(a["lyapunov_exponents_per_second"][0] - a["lyapunov"] / a["leap_time"]) < 1e-12
+    assert "per leap" in d["lyapunov_units"]
     assert png.stat().st_size > 10000
 
 
@@ -206,25 +215,108 @@ def test_periodic_exponents_of_a_linear_map_are_log_eigenvalues():
     assert np.allclose(exps, np.sort(np.log(np.abs(np.linalg.eigvals(A))))[::-1], atol=1e-14)
 
 
-def test_sweep_exponent_on_a_periodic_attractor_is_log_of_the_fixed_point_multiplier():
-    """Issue 16 item 8: on a detected period-1 attractor the sweep reports log|mu|max from the
-    exact monodromy, equal to what find_fixed_point's multipliers give (to 1e-4), not Benettin's
-    finite-orbit estimate; the same for the limping period-2 attractor (log|mu|max / 2)."""
+def test_sweep_exponents_at_omega_10_are_the_logs_of_climb_fixed_point_multipliers():
+    """Issue 16 item 8, through both commands: on the detected period-1 attractor at omega = 10
+    every exponent `climb sweep` reports is log|mu_i| of the multipliers `climb fixed-point`
+    reports there (to 1e-4 asked; the same shooting gives them to rounding), per second over the
+    orbit's duration; the zero multiplier (the section's images lie on a surface) is -inf (null)."""
+    r = _climb("sweep", "dsac", "--param", "omega", "--range", "10:10.5:0.5", "--set", "I1=1e-3", "--ics", "1",
+               "--guess", ",".join(map(str, DSAC_GUESS)), "--leaps", "260", "--discard", "200",
+               "--lyapunov-leaps", "20", "--json")
+    assert r.returncode == 0, r.stderr
+    a = json.loads(r.stdout)["points"][0]["attractors"][0]
+    f = _climb("fixed-point", "dsac", "--set", "I1=1e-3", "--set", "omega=10", "--json")
+    assert f.returncode == 0, f.stderr
+    o = json.loads(f.stdout)
+    assert a["period"] == 1 and a["lyapunov_method"] == "exact monodromy of the period-1 orbit"
+    assert abs(a["lyapunov"] - np.log(o["max_abs_multiplier"])) < 1e-6
+    assert abs(np.log(o["max_abs_multiplier"]) - np.log(0.8421)) < 1e-4 and abs(a["lyapunov"] + 0.1607) > 0.01
+    moduli = np.sort(np.abs([complex(re, im) for re, im in o["multipliers"]]))[::-1]
+    for lam, lam_s, mod in zip(a["lyapunov_exponents"], a["lyapunov_exponents_per_second"], moduli):
+        if mod < 1e-12:
+            assert lam is None and lam_s is None
+        else:
+            assert abs(lam - np.log(mod)) < 1e-6
+            assert abs(lam_s - np.log(mod) / o["period_duration"]) < 1e-5
+    assert a["lyapunov_exponents"][2] is None        # exactly one zero multiplier
+    assert abs(a["leap_time"] - o["period_duration"]) < 1e-9
+
+
+def test_sweep_exponents_of_the_period_two_attractor_are_log_multipliers_over_two():
+    """The limping period-2 attractor at omega = 23.3: log|mu_i| / 2 per leap from the period-2
+    orbit shooting finds, per second over the two leaps' duration."""
     from climb.planner.analysis.sweep import orbit_diagram
     from climb.planner.sim.poincare import Section
-    from climb.planner.sim.shooting import find_fixed_point
-    m, p10 = _dsac(10)
-    o = find_fixed_point(m, "release", p10, guesses=[DSAC_GUESS])
-    pts, _eng = orbit_diagram(m, Section(m, "release"), p10, "omega", [10.0], ics=np.array([DSAC_GUESS]),
-                              leaps=260, discard=200, lyapunov_leaps=20)
-    a = pts[0].attractors[0]
-    assert a.period == 1
-    assert abs(a.lyapunov - np.log(o.max_abs_multiplier)) < 1e-4
-    limp = [-0.0303, -5.3703, 3.1069]
-    _m, p23 = _dsac(23.3)
-    o2 = find_fixed_point(m, "release", p23, period=2, guesses=[limp])
+    from climb.planner.sim.shooting import find_fixed_point, generic_quantities
+    m, p23 = _dsac(23.3)
+    o2 = find_fixed_point(m, "release", p23, period=2, guesses=[LIMP_GUESS])
     pts2, _eng = orbit_diagram(m, Section(m, "release"), p23, "omega", [23.3], ics=np.array([o2.points[0]]),
                                leaps=80, discard=40, lyapunov_leaps=20)
     a2 = pts2[0].attractors[0]
-    assert a2.period == 2
-    assert abs(a2.lyapunov - np.log(o2.max_abs_multiplier) / 2) < 1e-4
+    assert a2.period == 2 and a2.exponents.method == "exact monodromy of the period-2 orbit"
+    assert abs(a2.lyapunov - np.log(o2.max_abs_multiplier) / 2) < 1e-6
+    mu = np.abs(o2.multipliers)
+    T = generic_quantities(o2)["period_duration"]
+    assert np.allclose(a2.exponents.per_leap[:2], np.log(mu[:2]) / 2, atol=1e-6, rtol=0)
+    assert np.allclose(a2.exponents.per_second[:2], np.log(mu[:2]) / T, atol=1e-5, rtol=0)
+    assert a2.exponents.per_leap[2] == -np.inf and mu[2] < 1e-12
+
+
+def test_exact_exponents_without_shooting_agree_with_shooting(monkeypatch):
+    """Where shooting finds no orbit the exact exponents come from Newton on the k-fold map with
+    the compiled/CasADi monodromy (periodic_exponents): a second path to the same numbers."""
+    import climb.planner.sim.shooting as shooting
+    from climb.planner.analysis.lyapunov import attractor_exponents
+    from climb.planner.sim.poincare import NoOrbit, Section
+    m, p = _dsac(10)
+    o = shooting.find_fixed_point(m, "release", p, guesses=[DSAC_GUESS])
+    sec = Section(m, "release")
+    via_shooting = attractor_exponents(m, sec, o.points[0], p, 1, 20)
+
+    def no_orbit(*_a, **_k):
+        raise NoOrbit("switched off by the test")
+    monkeypatch.setattr(shooting, "find_fixed_point", no_orbit)
+    via_newton = attractor_exponents(m, sec, o.points[0] + [1e-4, -1e-3, 0.0], p, 1, 20)
+    assert "Newton on the 1-fold map: switched off by the test" in via_newton.method
+    assert np.max(np.abs(via_newton.per_leap[:2] - via_shooting.per_leap[:2])) < 1e-8
+    assert abs(via_newton.leap_time - via_shooting.leap_time) < 1e-9
+
+
+def test_benettin_converges_to_the_exact_exponent_as_the_orbit_lengthens():
+    """On the period-1 orbit at omega = 10, Benettin's estimate (the frame rotated by the complex
+    pair, mean error c(n) / n) approaches the exact log|mu|max: error decreasing over 100, 400,
+    1600 leaps, and 100 leaps' error is what made the sweep report -0.1607 before."""
+    from climb.planner.analysis.lyapunov import lyapunov_spectrum, section_step
+    from climb.planner.sim.poincare import Section
+    from climb.planner.sim.shooting import find_fixed_point
+    m, p = _dsac(10)
+    o = find_fixed_point(m, "release", p, guesses=[DSAC_GUESS])
+    exact = np.log(o.max_abs_multiplier)
+    step = section_step(m, Section(m, "release"), p)
+    err = [abs(lyapunov_spectrum(step, o.points[0], n)[0][0] - exact) for n in (100, 400, 1600)]
+    assert err[0] > 0.01 and err[0] > err[1] > err[2] and err[2] < 5e-4
+
+
+def test_sweep_uses_benettin_where_no_period_is_detected():
+    """With max_period = 1 the limping period-2 gait is an attractor of no detected period: the
+    sweep falls back to Benettin over --lyapunov-leaps. On a periodic orbit Benettin's mean is
+    exact + c / n (the frame converges geometrically), so two orbit lengths are checked against a
+    second method: Richardson's 2 B(2n) - B(n) against the exact log|mu_i| / 2 of shooting."""
+    from climb.planner.analysis.sweep import orbit_diagram
+    from climb.planner.sim.poincare import Section
+    from climb.planner.sim.shooting import find_fixed_point, generic_quantities
+    m, p = _dsac(23.3)
+    o2 = find_fixed_point(m, "release", p, period=2, guesses=[LIMP_GUESS])
+    sec = Section(m, "release")
+    est = {}
+    for n in (400, 800):
+        pts, _e = orbit_diagram(m, sec, p, "omega", [23.3], ics=np.array([o2.points[0]]), leaps=60, discard=40,
+                                max_period=1, lyapunov_leaps=n)
+        (a,) = pts[0].attractors
+        assert a.period is None and a.exponents.method == f"Benettin over {n} leaps"
+        assert abs(a.exponents.leap_time - generic_quantities(o2)["period_duration"] / 2) < 1e-9
+        assert np.allclose(a.exponents.per_second[:2], a.exponents.per_leap[:2] / a.exponents.leap_time)
+        est[n] = a.exponents.per_leap[:2]
+    exact = np.sort(np.log(np.abs(o2.multipliers[:2])) / 2)[::-1]
+    assert np.min(np.abs(est[400] - exact)) > 1e-3          # an estimate, not the exact value
+    assert np.max(np.abs(2 * est[800] - est[400] - exact)) < 1e-5

@@ -156,12 +156,21 @@ def exponents_of_multipliers(multipliers, period):
         return np.sort(np.where(a > floor, np.log(np.where(a > floor, a, 1.0)), -np.inf) / period)[::-1]
 
 
-def _duration(model, section, s, p, leaps, sim):
-    """Seconds of `leaps` section maps from s (the map starts at t = 0); None if the orbit is lost."""
+def _duration(model, section, s, p, leaps, sim, chunk=50):
+    """Seconds of `leaps` section maps from s (each map starts at t = 0); None if the orbit is
+    lost. In chunks of `chunk` leaps: a longer run overflows the compiled engine's event log and
+    goes to the CasADi simulator, whose strict entry check can stop it at the first section
+    point that the compiled engine passes (the limping gait at omega = 23.3)."""
     from ..sim.poincare import poincare_map
-    r = poincare_map(model, section, s, p, leaps=leaps, sim=sim, record=False)
-    times = [ev.t for ev in r.trajectory.events if ev.guard == section.guard] if r.ok else []
-    return float(times[-1]) if times else None
+    total, done = 0.0, 0
+    while done < leaps:
+        n = min(chunk, leaps - done)
+        r = poincare_map(model, section, s, p, leaps=n, sim=sim, record=False)
+        times = [ev.t for ev in r.trajectory.events if ev.guard == section.guard] if r.ok else []
+        if len(times) != n:
+            return None
+        total, done, s = total + float(times[-1]), done + n, r.s
+    return total
 
 
 def _same_orbit(section, s, points, tol):
