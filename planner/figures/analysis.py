@@ -62,11 +62,12 @@ def plot_branches(d, path, coordinate=0, title=None):
 
 def plot_sweep(d, path, coordinate=0, title=None):
     """d: the JSON form of `climb sweep`. Top: the orbit diagram (recorded section points of
-    every attractor, coloured by period); bottom: largest Lyapunov exponent per leap."""
+    every attractor, coloured by period); bottom: largest Lyapunov exponent per leap, filled where
+    it is exact (a periodic attractor), open where it is Benettin's estimate."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True,
                                    gridspec_kw={"height_ratios": [2, 1]})
     names = d.get("state_names") or []
-    seen = set()
+    seen, methods = set(), set()
     for q in d["points"]:
         for a in q["attractors"]:
             per = a["period"]
@@ -79,8 +80,15 @@ def plot_sweep(d, path, coordinate=0, title=None):
             ys = [pt[coordinate] for pt in a["points"]]
             ax1.plot([q["value"]] * len(ys), ys, ".", ms=1.5 if key == "none" else 3, color=col, label=lab)
             if a["lyapunov"] is not None:
-                ax2.plot([q["value"]], [a["lyapunov"]], ".", ms=4, color=col)
+                # filled: exact (the periodic orbit's monodromy); open: Benettin's estimate
+                exact = (a.get("lyapunov_method") or "").startswith("exact")
+                ax2.plot([q["value"]], [a["lyapunov"]], "o", ms=3, color=col, mfc=col if exact else "none",
+                         label=None if ("exact" if exact else "benettin") in methods else
+                         ("exact (monodromy of the periodic orbit)" if exact else "Benettin estimate"))
+                methods.add("exact" if exact else "benettin")
     ax2.axhline(0.0, color="0.5", lw=0.8)
+    if methods:
+        ax2.legend(fontsize=6, loc="best")
     ax1.set_ylabel(names[coordinate] if names else f"section coordinate {coordinate}")
     ax2.set_ylabel("largest Lyapunov\nexponent [1/leap]")
     ax2.set_xlabel(d["parameter"])
