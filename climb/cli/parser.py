@@ -138,7 +138,9 @@ def build_parser():
                    "(the --guess points first, the rest a Sobol sample of the section's search box)")
     add_leaps(s, 300)
     s.add_argument("--discard", type=int, default=200, help="transient leaps not recorded")
-    s.add_argument("--lyapunov-leaps", type=int, default=100, help="leaps for each attractor's exponent (0: none)")
+    s.add_argument("--lyapunov-leaps", type=int, default=100, help="leaps of Benettin's estimate on an attractor "
+                   "of no detected period (a periodic one's exponents are exact, from its orbit's monodromy); "
+                   "0: no exponents")
     add_plot(s)
     s.set_defaults(func=analysis.cmd_sweep)
 

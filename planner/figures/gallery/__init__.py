@@ -68,7 +68,8 @@ def _markdown(entries, fast, seconds):
               "bifurcations located by Brent's method on the step length from the test functions of the exact "
               "monodromy; border collisions where the event-located simulation stops agreeing with the shooting "
               "sequence; branch switching at doublings along the null vector of the period-2k system. Two-"
-              "parameter curves: planner/analysis/bifurcation.py. Orbit diagrams, Lyapunov exponents (Benettin, exact "
-              "Jacobians across impacts) and Welch spectra: planner/analysis/sweep.py, lyapunov.py, spectra.py. "
+              "parameter curves: planner/analysis/bifurcation.py. Orbit diagrams, Lyapunov exponents (exact on periodic "
+              "attractors: log|multiplier| / period from the monodromy of the orbit shooting finds; Benettin with "
+              "exact Jacobians across impacts on the others) and Welch spectra: planner/analysis/sweep.py, lyapunov.py, spectra.py. "
               "Tests: tests/test_continuation.py, test_bifurcation.py, test_sweep.py.", ""]
     return "\n".join(lines)

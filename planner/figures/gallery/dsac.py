@@ -191,8 +191,12 @@ def dsac_sweep(out, fast, log):
     lyap = [a["lyapunov"] for q in d["points"] for a in q["attractors"] if a["lyapunov"] is not None]
     both = [q["value"] for q in d["points"] if {1, 2} <= {a["period"] for a in q["attractors"]}]
     none = [q["value"] for q in d["points"] if not q["attractors"]]
+    methods = [a["lyapunov_method"] for q in d["points"] for a in q["attractors"] if a["lyapunov"] is not None]
+    n_exact = sum(mth.startswith("exact") for mth in methods)
     here = (f"{len(values)} values, {len(ics)} initial conditions each, {leaps} leaps ({discard} discarded), "
-            f"engine {engine}. Largest Lyapunov exponent per leap: max {max(lyap):.3f}" if lyap else "no attractor")
+            f"engine {engine}. Largest Lyapunov exponent per leap: max {max(lyap):.3f} (exact, from the periodic "
+            f"orbit's monodromy, on {n_exact} attractors; Benettin's estimate on {len(methods) - n_exact} of no "
+            f"detected period)" if lyap else "no attractor")
     here += (f"; period 1 and period 2 coexist at omega = {', '.join(f'{v:g}' for v in both)}" if both else "")
     here += (f"; no attractor from these initial conditions at omega = {', '.join(f'{v:g}' for v in none)}"
              if none else "") + "."
