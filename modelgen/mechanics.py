@@ -46,6 +46,10 @@ class ContactModel:
     bias: sp.Matrix | None = None      # contact acceleration not due to qdd ("Adot qdot")
     leg_lambda: sp.Matrix | None = None  # massless leg: lambda = -(force of the leg on the body)
     leg_system: LinearSystem | None = None  # ... or J^T lambda = -Q_leg, solved at run time (over the budget)
+    # kind "slide" (a derived slip mode, modelgen.friction): the normal constraint only, the tangential
+    # force lambda_t = -sliding * friction * lambda_n on the cone's edge against the sliding
+    sliding: int = 0
+    friction: sp.Expr | None = None
 
 
 @dataclass
@@ -194,7 +198,8 @@ def derive_phase(spec: Spec, phname: str) -> PhaseModel:
     lam_syms = {}
     for cname in ph.contacts:
         c = spec.contacts[cname]
-        cm = ContactModel(cname, c.kind, c.normal)
+        cm = ContactModel(cname, "slide" if cname in ph.sliding else c.kind, c.normal,
+                          sliding=ph.sliding.get(cname, 0), friction=c.friction)
         lam_syms[cname] = sp.Matrix([S(f"lambda_{cname}_x"), S(f"lambda_{cname}_y")])
         if c.kind == "pin":
             P = sp.Matrix([inphase(e) for e in c.point])
@@ -223,7 +228,7 @@ def derive_phase(spec: Spec, phname: str) -> PhaseModel:
         row = n + j
         expr = (Ma[row, :n] * sp.Matrix(qdd))[0] + (Ma[row, n:] * pacc)[0] + ha[row]
         for cm in contacts:
-            if cm.kind == "pin":
+            if cm.kind in ("pin", "slide"):
                 expr += (cm.A_presc[:, j].T * lam_syms[cm.name])[0]
         torque[name] = simp(expr)
 
@@ -292,7 +297,20 @@ def derive_reset(spec: Spec, guard, phases: dict) -> ResetModel:
         rows = [(nv.T * src.M) for nv in N]
         lhs = sp.Matrix.vstack(*rows, A) if rows else A
         rhs = sp.Matrix.vstack(*[r * sp.Matrix(src.qd) for r in rows], -Ap_phi) if rows else -Ap_phi
-        if closed_form_affordable(lhs, rhs):
+        if rs.sliding:
+            # the tip slides on: the normal velocity vanishes, the impulse lies on the cone's edge,
+            # [M, F^T; A_n, 0] [qd+; Lambda_n] = [M qd-; -n . Ap phid] with F = (n - s mu t)^T A, n and t
+            # the contact's normal and tangent before the flip (the impact is on the flip's image)
+            n_pre, t_pre = impact_frame(spec, rs, src)
+            A_n, A_t = n_pre.T * A, t_pre.T * A
+            F = A_n - rs.sliding * cm.friction * A_t
+            n = src.n
+            lhs = sp.Matrix.vstack(sp.Matrix.hstack(src.M, F.T), sp.Matrix.hstack(A_n, sp.zeros(1, 1)))
+            rhs = sp.Matrix.vstack(src.M * sp.Matrix(src.qd), -(n_pre.T * Ap_phi))
+            unknowns = placeholders([v.name for v in src.qd] + ["Lambda_n"], "__slide")
+            solves.append(LinearSystem(unknowns, lhs, rhs, f"post-impact velocities of sliding reset {rs.name}"))
+            qd = unknowns[:n]
+        elif closed_form_affordable(lhs, rhs):
             sol = lhs.LUsolve(rhs)
             impact_qd = sol.applyfunc(sp.cancel)
             qd = list(impact_qd)
@@ -346,6 +364,27 @@ def derive_reset(spec: Spec, guard, phases: dict) -> ResetModel:
         q, qd, anc = q_t, qd_t, anc_t
     state = sp.Matrix(list(q) + list(qd) + list(anc) + list(clk))
     return ResetModel(rs.name, guard.name, src.name, dst.name, rs.kind, state, impact_qd, solves)
+
+
+def impact_frame(spec: Spec, rs, src: PhaseModel):
+    """(n, t): the contact's normal and tangent where a plastic impact happens, in the source
+    phase's frame: the contact's own when the reset has no flip, else their images under the
+    flip's linear part R (the flip must move the contact point by a constant orthogonal map)."""
+    cm = spec.contacts[rs.contact]
+    n = sp.Matrix([sp.sympify(v) for v in cm.normal])
+    t = sp.Matrix([-n[1], n[0]])
+    if not rs.flip:
+        return n, t
+    base = {S(k): v for k, v in src.base.items()}
+    P = sp.Matrix([sp.sympify(e).xreplace(base) for e in cm.point])
+    fl = spec.flips[rs.flip]
+    Pf = P.xreplace({S(k): v for k, v in fl.coordinates.items()})
+    A, Af = P.jacobian(src.q), Pf.jacobian(src.q)
+    R = (Af * A.T * (A * A.T).inv()).applyfunc(sp.simplify)
+    if R.free_symbols or sp.simplify(R.T * R - sp.eye(2)) != sp.zeros(2, 2):
+        raise ValueError(f"{spec.path.name}: resets.{rs.name}: the flip {rs.flip} does not move contact "
+                         f"{cm.name} by a constant reflection or rotation (needed for its friction)")
+    return R.T * n, R.T * t
 
 
 def derive_resets(spec: Spec, phases: dict) -> dict:

@@ -54,11 +54,15 @@ def parse_range(text):
     if lo is not None and hi is not None and not lo <= hi:
         raise ValueError(f"'{text}': the low bound exceeds the high bound")
     return {"text": text.strip(), "low": lo, "high": hi,
-            "low_closed": m.group(1) == "[" and lo is not None, "high_closed": m.group(4) == "]" and hi is not None}
+            "low_closed": m.group(1) == "[" and lo is not None, "high_closed": m.group(4) == "]" and hi is not None,
+            # "[0, inf]": +inf itself is a value (a friction coefficient: no slip)
+            "infinite": hi is None and m.group(4) == "]"}
 
 
 def in_range(value, rng):
     lo, hi = rng["low"], rng["high"]
+    if math.isinf(value) and value > 0 and not rng.get("infinite"):
+        return False
     if lo is not None and (value < lo or (value == lo and not rng["low_closed"])):
         return False
     if hi is not None and (value > hi or (value == hi and not rng["high_closed"])):
@@ -104,6 +108,9 @@ class Contact:
     kind: str
     description: str = ""
     surface: str | None = None  # the surface the normal comes from, when one is named
+    # Coulomb friction coefficient (an expression of the parameters, inf allowed): a pin contact
+    # with friction gets derived slip modes (modelgen.friction); None: a no-slip pin (the thesis)
+    friction: object = None
 
 
 @dataclass
@@ -127,6 +134,10 @@ class Phase:
     timeout_outcome: str = ""  # outcome when no guard fires within max_duration
     max_duration: object = None  # sympy expr of parameters (seconds)
     time_scale: object = None    # fastest time scale of the phase (sets the integration step)
+    # contact name -> +1 / -1 for a contact that slides along its tangent in that direction
+    # (a derived slip mode, modelgen.friction); contacts not named here stick
+    sliding: dict = field(default_factory=dict)
+    mode_of: str | None = None   # the spec phase this derived contact mode belongs to
 
 
 @dataclass
@@ -142,6 +153,9 @@ class Guard:
     at_entry: str | None = None  # outcome when the guard is already past zero as its phase begins
     # the guard fires only where every one of these is > 0 (a conjunction; empty: always)
     enabled: list = field(default_factory=list)
+    # the spec guard a derived one stands for (the release from a slip mode is a "release"):
+    # sections and stops on a guard count its whole family
+    family: str | None = None
 
 
 @dataclass
@@ -152,6 +166,7 @@ class Reset:
     flip: str | None = None
     to_phase: str | None = None
     set: dict = field(default_factory=dict)
+    sliding: int = 0             # a plastic impact whose tangential impulse is on the cone's edge: +1 / -1
 
 
 @dataclass

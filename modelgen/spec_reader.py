@@ -19,6 +19,7 @@ import sympy as sp
 from . import units as U
 from .drawing import read_drawing
 from .safe_expr import ExpressionError, parse_expression
+from .friction import expand_friction
 from .spec import (_FUNCTIONS, UNBOUNDED, Body, Contact, Coordinate, Flip, Group, Guard, Parameter, Phase, Reset,
                    Section, Spec, SpecError, Surface, in_range, parse_range)
 
@@ -178,8 +179,10 @@ def _read_spec(path, data, raw, r) -> Spec:
         if "default" not in pd:
             r.fail(key, "parameter has no default")
         default = pd["default"]
-        if isinstance(default, bool) or not isinstance(default, (int, float)) or not math.isfinite(default):
-            r.fail(key + ".default", f"default must be a finite number, got {default!r}")
+        if isinstance(default, bool) or not isinstance(default, (int, float)) or math.isnan(default) \
+                or (math.isinf(default) and not str(pd.get("range", "")).replace(" ", "").endswith("inf]")):
+            r.fail(key + ".default", f"default must be a finite number (inf only with a range such as [0, inf]), "
+                   f"got {default!r}")
         dim = r.unit(key + ".unit", pd.get("unit"))
         r.declare(key, pname, dim)
         rng = dict(UNBOUNDED)
@@ -340,8 +343,14 @@ def _read_spec(path, data, raw, r) -> Spec:
             normal = surfaces[surface].normal
         else:
             normal = _normal(r, key + ".normal", cd.get("normal"), params)
+        friction = None
+        if "friction" in cd:
+            if kind != "pin":
+                r.fail(key + ".friction", "only a pin contact can have a friction coefficient")
+            friction = r.expr(key + ".friction", cd["friction"], allowed={pp.name: pp for pp in params},
+                              unit=_d((0, 0, 0)))
         contacts[cname] = Contact(cname, tuple(r.expr(f"{key}.point[{j}]", p, unit=_d(LENGTH)) for j, p in enumerate(point)),
-                                  normal, kind, cd.get("description", ""), surface)
+                                  normal, kind, cd.get("description", ""), surface, friction)
         for suffix in ("n", "t"):
             r.declare(key, f"lambda_{cname}_{suffix}", _d((1, 1, -2)))
     for phname, ph in phases.items():
@@ -529,13 +538,15 @@ def _read_spec(path, data, raw, r) -> Spec:
     drawing = read_drawing(r, raw.get("drawing"), params=params, coords=coords, clock=clock, prescribed=prescribed,
                            bodies=bodies, contacts=contacts, phases=phases, flips=flips, scales=scales)
 
-    return Spec(path=path, sha256=hashlib.sha256(data).hexdigest(), name=name,
+    spec = Spec(path=path, sha256=hashlib.sha256(data).hexdigest(), name=name,
                 title=model.get("title", name), thesis=model.get("thesis", ""),
                 description=model.get("description", ""), parameters=params, coordinates=coords,
                 clock=clock, prescribed=prescribed, gravity=gravity, bodies=bodies, springs=springs,
                 dampers=dampers, forces=forces, contacts=contacts, phases=phases, guards=guards,
                 resets=resets, flips=flips, sections=sections, scales=scales, groups=groups, raw=raw,
                 drawing=drawing, surfaces=surfaces)
+    # the stick, slip and release modes of contacts with friction (and their transitions)
+    return expand_friction(spec)
 
 
 def _normal(r, key, normal, params):

@@ -1,0 +1,152 @@
+"""Coulomb friction as derived contact modes (issue 16; thesis Sec 7.1.1).
+
+A pin contact that declares `friction = "mu_wall"` gets, in every phase where it is active,
+the three modes of a unilateral contact with Coulomb friction:
+
+- stick: the spec's own phase (both constraints, the thesis's no-slip pin);
+- slip in +t and in -t: the derived phases `<phase>_slip_pos` / `<phase>_slip_neg`, the normal
+  constraint only and the tangential force on the cone's edge against the sliding
+  (lambda_t = -s mu lambda_n; the wall's force on the robot is -lambda, lambda_n < 0 pushes),
+  t = (-n_y, n_x) the contact's tangent;
+- free: the phase the spec's release guard goes to.
+
+The transitions are derived guards whose enabling conditions are the complementarity
+conditions at the instant (Pfeiffer-Glocker): stick -> slip where |lambda_t| reaches mu |lambda_n|
+on the side the sticking force needs; slip -> stick where the tangential velocity v_t returns to
+zero and the sticking forces there lie inside the cone, else the slip reverses, and where neither
+is consistent (Painleve) the run ends with `no_consistent_contact_mode`; every mode keeps the
+spec's release (lambda_n reaching zero). An impact into a frictional contact sticks when the
+sticking impulse lies in the cone, else it slides with the impulse on the cone's edge
+(`sliding` resets); a sticking impulse that would pull ends the run (`impact_impulse_pulls`).
+
+Nothing here depends on the value of mu: mu = inf disables every slip guard (1/mu = 0 is their
+enabling condition) and leaves the thesis's model exactly.
+"""
+from __future__ import annotations
+
+import copy
+
+import sympy as sp
+
+from .spec import Guard, Phase, Reset, SpecError
+
+SIDES = {1: "pos", -1: "neg"}
+OUTCOMES = {
+    "no_consistent_contact_mode": "no contact mode is consistent when the slip stops (Painleve: the "
+                                  "sticking force lies outside the cone on the sliding side, or pulls)",
+    "impact_impulse_pulls": "the sticking impulse of an impact would pull the robot into the wall",
+}
+
+
+def S(name):
+    return sp.Symbol(name, real=True)
+
+
+def slip_phase_name(phase, side):
+    return f"{phase}_slip_{SIDES[side]}"
+
+
+def contact_symbols(c):
+    """The symbols a frictional contact's derived guards use (bound by modelgen.functions)."""
+    return {"lambda_n": S(f"lambda_{c}_n"), "lambda_t": S(f"lambda_{c}_t"),
+            "stick_n": S(f"lambda_{c}_stick_n"), "stick_t": S(f"lambda_{c}_stick_t"),
+            "v_t": S(f"v_{c}_t")}
+
+
+def impulse_symbols(reset):
+    return S(f"impulse_{reset}_n"), S(f"impulse_{reset}_t")
+
+
+def frictional_contact(spec, phase):
+    """The frictional contact of a spec phase, or None (one per phase)."""
+    names = [c for c in spec.phases[phase].contacts if spec.contacts[c].friction is not None]
+    if len(names) > 1:
+        raise SpecError(f"{spec.path.name}: phases.{phase}: at most one contact with friction per phase "
+                        f"(has {', '.join(names)})")
+    return names[0] if names else None
+
+
+def expand_friction(spec):
+    """The spec with the derived slip modes and transitions of its frictional contacts."""
+    stick_phases = {ph: c for ph in spec.phases if (c := frictional_contact(spec, ph))}
+    if not stick_phases:
+        return spec
+    spec.resets.setdefault("identity", Reset("identity", "identity"))
+    new_phases, new_guards, new_resets = {}, {}, {}
+    for ph, c in stick_phases.items():
+        mu = spec.contacts[c].friction
+        k = contact_symbols(c)
+        inv_mu = 1 / mu
+        for s in (1, -1):
+            name = slip_phase_name(ph, s)
+            new = copy.copy(spec.phases[ph])
+            new.name, new.sliding, new.mode_of = name, {c: s}, ph
+            new.description = f"{ph}, contact {c} sliding along {'+' if s > 0 else '-'}t (Coulomb, mu = {mu})"
+            new_phases[name] = new
+            # stick -> slip on side s: s lambda_t reaches mu |lambda_n| (lambda_n < 0 in contact);
+            # a stick mode entered with its force already outside the cone slides at once
+            new_guards[f"{name}_begins"] = Guard(
+                f"{name}_begins", ph, s * k["lambda_t"] * inv_mu + k["lambda_n"], 1, name, "identity", None,
+                f"the sticking force of {c} reaches the friction cone's edge: slip along {'+' if s > 0 else '-'}t",
+                "fire", [inv_mu])
+        for s in (1, -1):
+            name = slip_phase_name(ph, s)
+            # the spec's guards of the stick phase act in the slip modes as well (release, sections)
+            for gname, gd in spec.guards.items():
+                if gd.phase != ph:
+                    continue
+                g2 = copy.copy(gd)
+                g2.name, g2.phase, g2.family = f"{gname}_{name}", name, gd.family or gname
+                if gd.next == ph:
+                    g2.next = name
+                new_guards[g2.name] = g2
+            # the slip stops (v_t back to zero): stick, reverse, or no consistent mode
+            inside = [-k["stick_n"] - k["stick_t"] * inv_mu, -k["stick_n"] + k["stick_t"] * inv_mu]
+            reverse = -s * k["stick_t"] * inv_mu + k["stick_n"]
+            new_guards[f"{name}_sticks"] = Guard(
+                f"{name}_sticks", name, k["v_t"], -s, ph, "identity", None,
+                f"the slip of {c} stops and the sticking force lies inside the cone", None, inside)
+            new_guards[f"{name}_reverses"] = Guard(
+                f"{name}_reverses", name, k["v_t"], -s, slip_phase_name(ph, -s), "identity", None,
+                f"the slip of {c} stops and the sticking force lies beyond the cone: the slip reverses",
+                None, [reverse])
+            new_guards[f"{name}_stops_inconsistently"] = Guard(
+                f"{name}_stops_inconsistently", name, k["v_t"], -s, None, None, "no_consistent_contact_mode",
+                OUTCOMES["no_consistent_contact_mode"], None,
+                [-sp.Min(*inside), -reverse])
+    # impacts into a frictional stick phase: stick, or slide on the cone's edge
+    for gname, gd in list(spec.guards.items()):
+        c = stick_phases.get(gd.next)
+        if c is None or gd.outcome is not None:
+            continue
+        rs = spec.resets[gd.reset]
+        if rs.kind != "plastic_impact" or rs.contact != c:
+            raise SpecError(f"{spec.path.name}: guards.{gname}: a guard into phase {gd.next}, whose contact {c} "
+                            "has friction, must have a plastic_impact reset of that contact")
+        mu = spec.contacts[c].friction
+        lam_n, lam_t = impulse_symbols(rs.name)
+        gd.enabled = list(gd.enabled) + [-lam_n - lam_t / mu, -lam_n + lam_t / mu]
+        for s in (1, -1):
+            rname = f"{rs.name}_slip_{SIDES[s]}"
+            r2 = copy.copy(rs)
+            r2.name, r2.sliding = rname, s
+            new_resets[rname] = r2
+            g2 = copy.copy(gd)
+            g2.name, g2.next, g2.reset, g2.family = f"{gname}_slip_{SIDES[s]}", slip_phase_name(gd.next, s), rname, \
+                gd.family or gname
+            g2.enabled = list(gd.enabled[:-2]) + [s * lam_t / mu + lam_n]
+            g2.description = f"{gd.description or gname}: the sticking impulse lies beyond the cone, the tip slides"
+            new_guards[g2.name] = g2
+        g3 = copy.copy(gd)
+        g3.name, g3.next, g3.reset, g3.outcome = f"{gname}_pulls", None, None, "impact_impulse_pulls"
+        g3.enabled = list(gd.enabled[:-2]) + [lam_n]
+        g3.description = OUTCOMES["impact_impulse_pulls"]
+        new_guards[g3.name] = g3
+    spec.phases.update(new_phases)
+    spec.guards.update(new_guards)
+    spec.resets.update(new_resets)
+    return spec
+
+
+def is_derived_phase(phase: Phase) -> bool:
+    return phase.mode_of is not None
