@@ -100,17 +100,29 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
             "timeout_outcome": sp_ph.timeout_outcome,
             "max_duration": None if sp_ph.max_duration is None else str(sp_ph.max_duration),
         }
+        if sp_ph.mode_of is not None:
+            # a derived contact mode (modelgen.friction): the spec phase it belongs to, and its sliding
+            desc["phases"][name]["mode_of"] = sp_ph.mode_of
+            desc["phases"][name]["sliding"] = dict(sp_ph.sliding)
+        for c in ph.contacts:
+            if c.friction is not None:
+                desc["phases"][name]["contacts"][[k.name for k in ph.contacts].index(c.name)]["friction"] = str(c.friction)
     for gname, gd in spec.guards.items():
         desc["guards"][gname] = {"phase": gd.phase, "direction": gd.direction, "next": gd.next, "reset": gd.reset,
                                  "outcome": gd.outcome, "expr": str(gd.expr), "description": gd.description,
                                  "at_entry": gd.at_entry}
         if gd.enabled:
             desc["guards"][gname]["enabled_when"] = [str(e) for e in gd.enabled]
+        if gd.family is not None:
+            # the spec guard it copies into a derived contact mode: sections and stops count the family
+            desc["guards"][gname]["family"] = gd.family
     for gname, gd in spec.guards.items():
         if gd.outcome is None:
             rs = spec.resets[gd.reset]
             desc["resets"][gname] = {"name": rs.name, "kind": rs.kind, "flip": rs.flip, "source": gd.phase,
                                      "target": gd.next}
+            if rs.sliding:
+                desc["resets"][gname]["sliding"] = rs.sliding
     for sname, sec in spec.sections.items():
         desc["sections"][sname] = {"guard": sec.guard, "phase": section_phase[sname], "state": sec.state,
                                    "clock_value": None if sec.clock_value is None else float(sp.N(sec.clock_value)),

@@ -205,7 +205,8 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
                       "local": local, "direction": int(gd["direction"]),
                       "next": -1 if gd["next"] is None else phases.index(gd["next"]),
                       "outcome": -1 if gd["outcome"] is None else oc(gd["outcome"]),
-                      "at_entry": -1 if not gd.get("at_entry") else oc(gd["at_entry"]),
+                      "at_entry": -1 if not gd.get("at_entry") else -2 if gd["at_entry"] == "fire" else oc(gd["at_entry"]),
+                      "family": guards.index(gd.get("family") or g),
                       "section_only": gd["next"] is not None and gd["next"] == gd["phase"],
                       "has_reset": gd["outcome"] is None})
     for o in GENERIC_OUTCOMES:
@@ -231,6 +232,7 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
         "defaults": [repr(float(p["default"])) for p in desc["parameters"]],
         "phases": ph_ctx, "guards": g_ctx, "sections": s_ctx,
         "has_enabled": any(p["has_enabled"] for p in ph_ctx),
+        "has_fire": any(gd.get("at_entry") == "fire" for gd in desc["guards"].values()),
         "outcomes": [{"name": o, "NAME": _c_ident(o), "index": k} for k, o in enumerate(outcomes)],
         "nx_max": nx_max, "nxa_max": max(p["nxa"] for p in ph_ctx),
         "ng_max": max([p["ng"] for p in ph_ctx] + [1]),

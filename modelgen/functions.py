@@ -12,6 +12,32 @@ from .mechanics import S
 from .to_casadi import SympyToCasadi
 
 
+def constrained_accelerations(M, h, contacts):
+    """(qdd, {name: lambda (x, y)}) of M qdd + h + sum A^T lambda = 0 under each contact's constraint.
+
+    contacts: (name, A, bias, (n_x, n_y), sliding, mu). A sticking contact (sliding 0) keeps
+    A qdd + bias = 0 with lambda free; a sliding one (+1 / -1 along t = (-n_y, n_x)) keeps only
+    n . (A qdd + bias) = 0, its lambda = (n - sliding mu t) Lambda_n on the cone's edge."""
+    n = M.shape[0]
+    if not contacts:
+        return ca.solve(M, -h), {}
+    C, F, r, size = [], [], [], []
+    for _name, A, b, (nx, ny), s, mu in contacts:
+        if s == 0:
+            C.append(A), F.append(A.T), r.append(-b), size.append(2)
+        else:
+            nv, tv = ca.vertcat(nx, ny), ca.vertcat(-ny, nx)
+            C.append(ca.mtimes(nv.T, A)), F.append(ca.mtimes(A.T, nv - s * mu * tv))
+            r.append(-ca.mtimes(nv.T, b)), size.append(1)
+    k = sum(size)
+    sol = ca.solve(ca.blockcat([[M, ca.horzcat(*F)], [ca.vertcat(*C), ca.SX(k, k)]]), ca.vertcat(-h, *r))
+    lam, i = {}, n
+    for (name, _A, _b, (nx, ny), s, mu), m in zip(contacts, size):
+        lam[name] = sol[i:i + 2] if s == 0 else (ca.vertcat(nx, ny) - s * mu * ca.vertcat(-ny, nx)) * sol[i]
+        i += m
+    return sol[:n], lam
+
+
 class Builder:
     def __init__(self, spec, phases, resets, nd, nd_phases):
         self.spec, self.phases, self.resets, self.nd, self.nd_phases = spec, phases, resets, nd, nd_phases
@@ -26,6 +52,11 @@ class Builder:
         self.functions[name] = f
         self.docs[name] = doc
         return f
+
+    @staticmethod
+    def normal(k, c):
+        # a constant normal stays a float (as the shipped models emit it); one of parameters is converted
+        return tuple(v if isinstance(v, float) else c(v) for v in k.normal)
 
     # -- one phase ------------------------------------------------------------
     def phase_env(self, ph):
@@ -49,18 +80,9 @@ class Builder:
         M = cm(ph.M)
         h = cm(ph.h)
         n = ph.n
-        pins = [k for k in ph.contacts if k.kind == "pin"]
-        lam = {}
-        if pins:
-            A = ca.vertcat(*[cm(k.A) for k in pins])
-            b = ca.vertcat(*[cm(k.bias) for k in pins])
-            kkt = ca.blockcat([[M, A.T], [A, ca.SX(A.shape[0], A.shape[0])]])
-            sol = ca.solve(kkt, ca.vertcat(-h, -b))
-            qdd = sol[:n]
-            for i, k in enumerate(pins):
-                lam[k.name] = sol[n + 2 * i: n + 2 * i + 2]
-        else:
-            qdd = ca.solve(M, -h)
+        rows = [(k.name, cm(k.A), cm(k.bias), self.normal(k, c), k.sliding, c(k.friction) if k.sliding else None)
+                for k in ph.contacts if k.kind in ("pin", "slide")]
+        qdd, lam = constrained_accelerations(M, h, rows)
         for k in ph.contacts:
             if k.kind == "massless_leg":
                 # a closed form, or J^T lambda = -Q_leg over the derivation's budget (modelgen.linsolve)
@@ -70,13 +92,33 @@ class Builder:
         for i, q in enumerate(ph.qdd):
             conv.env[q] = qdd[i]
         for k in ph.contacts:
-            # a constant normal stays a float (as the shipped models emit it); one of parameters is converted
-            nx, ny = (v if isinstance(v, float) else c(v) for v in k.normal)
+            nx, ny = self.normal(k, c)
             lx, ly = lam[k.name][0], lam[k.name][1]
             conv.env[S(f"lambda_{k.name}_x")] = lx
             conv.env[S(f"lambda_{k.name}_y")] = ly
             conv.env[S(f"lambda_{k.name}_n")] = nx * lx + ny * ly
             conv.env[S(f"lambda_{k.name}_t")] = -ny * lx + nx * ly
+            if k.friction is not None and k.vel is not None:
+                v = cm(k.vel)
+                conv.env[S(f"v_{k.name}_t")] = -ny * v[0] + nx * v[1]
+        if any(k.sliding for k in ph.contacts):
+            # the forces the contacts would need to stick here (modelgen.friction's slip -> stick test)
+            stick = [(nm, A, b, nrm, 0, None) for nm, A, b, nrm, _s, _mu in rows]
+            _qdd, lam_stick = constrained_accelerations(M, h, stick)
+            for nm, _A, _b, (nx, ny), _s, _mu in rows:
+                lx, ly = lam_stick[nm][0], lam_stick[nm][1]
+                conv.env[S(f"lambda_{nm}_stick_n")] = nx * lx + ny * ly
+                conv.env[S(f"lambda_{nm}_stick_t")] = -ny * lx + nx * ly
+        for rm in self.resets.values():
+            if rm.source != ph.name or rm.stick_impulse is None:
+                continue
+            # the impulse a sticking plastic impact needs: [M, A^T; A, 0] [qd+; Lambda] = [M qd; -Ap phid]
+            A, Ap_phid, n_pre, t_pre = (cm(e) for e in rm.stick_impulse)
+            qd = ca.vertcat(*[conv.env[v] for v in ph.qd])
+            kkt = ca.blockcat([[M, A.T], [A, ca.SX(2, 2)]])
+            Lam = ca.solve(kkt, ca.vertcat(ca.mtimes(M, qd), -Ap_phid))[n:]
+            conv.env[S(f"impulse_{rm.name}_n")] = ca.dot(n_pre, Lam)
+            conv.env[S(f"impulse_{rm.name}_t")] = ca.dot(t_pre, Lam)
         # base coordinates and velocities when the phase has its own coordinates
         for bname, bexpr in ph.base.items():
             if S(bname) not in conv.env:
@@ -144,17 +186,11 @@ class Builder:
         n = ph.n
         M = conv.matrix(ndp.M)
         h = conv.matrix(ndp.h)
-        pins = [cc for cc in ndp.contacts if cc[0] == "pin"]
-        lam = []
-        if pins:
-            A = ca.vertcat(*[conv.matrix(cc[1]) for cc in pins])
-            b = ca.vertcat(*[conv.matrix(cc[2]) for cc in pins])
-            kkt = ca.blockcat([[M, A.T], [A, ca.SX(A.shape[0], A.shape[0])]])
-            sol = ca.solve(kkt, ca.vertcat(-h, -b))
-            qdd = sol[:n]
-            lam.append(sol[n:])
-        else:
-            qdd = ca.solve(M, -h)
+        rows = [(i, conv.matrix(cc[1]), conv.matrix(cc[2]), tuple(v if isinstance(v, float) else conv(v) for v in cc[3]),
+                 cc[4], conv(cc[5]) if cc[4] else None)
+                for i, cc in enumerate(ndp.contacts) if cc[0] in ("pin", "slide")]
+        qdd, lam_of = constrained_accelerations(M, h, rows)
+        lam = [lam_of[i] for i, *_ in rows]
         for cc in ndp.contacts:
             if cc[0] == "leg":
                 lam.append(conv.matrix(cc[1]))

@@ -50,6 +50,7 @@ class ContactModel:
     # force lambda_t = -sliding * friction * lambda_n on the cone's edge against the sliding
     sliding: int = 0
     friction: sp.Expr | None = None
+    vel: sp.Matrix | None = None       # velocity of the contact point (its tangential part: v_<c>_t)
 
 
 @dataclass
@@ -209,6 +210,7 @@ def derive_phase(spec: Spec, phname: str) -> PhaseModel:
             vel = A * sp.Matrix(qd) + (Ap * sp.Matrix(pqd) if pq else sp.zeros(2, 1))
             bias = vel.jacobian(qa) * sp.Matrix(qda) + (Ap * pacc if pq else sp.zeros(2, 1))
             cm.point = P
+            cm.vel = vel
             cm.A = A.applyfunc(trig_simplify)
             cm.A_presc = Ap
             cm.bias = bias.applyfunc(trig_simplify)
@@ -259,6 +261,9 @@ class ResetModel:
     # linear systems solved at run time, in order, before state_map is evaluated: their unknowns
     # appear in state_map (modelgen.linsolve: a closed form over the budget)
     solves: list = field(default_factory=list)
+    # a plastic impact of a frictional contact: (A, Ap phid, n, t) in the source phase, from which
+    # modelgen.functions computes the sticking impulse that decides stick or slide (modelgen.friction)
+    stick_impulse: tuple | None = None
 
 
 def _flip_subs(spec, flip, phase: PhaseModel):
@@ -284,6 +289,7 @@ def derive_reset(spec: Spec, guard, phases: dict) -> ResetModel:
     qd = list(src.qd)
     impact_qd = None
     solves = []
+    stick_impulse = None
     if rs.kind == "plastic_impact":
         cm = spec.contacts[rs.contact]
         P = sp.Matrix([e.xreplace({S(k): v for k, v in src.base.items()}) for e in cm.point])
@@ -311,10 +317,14 @@ def derive_reset(spec: Spec, guard, phases: dict) -> ResetModel:
             solves.append(LinearSystem(unknowns, lhs, rhs, f"post-impact velocities of sliding reset {rs.name}"))
             qd = unknowns[:n]
         elif closed_form_affordable(lhs, rhs):
+            if cm.friction is not None:
+                stick_impulse = (A, Ap_phi) + impact_frame(spec, rs, src)
             sol = lhs.LUsolve(rhs)
             impact_qd = sol.applyfunc(sp.cancel)
             qd = list(impact_qd)
         else:
+            if cm.friction is not None:
+                stick_impulse = (A, Ap_phi) + impact_frame(spec, rs, src)
             qd = placeholders([v.name for v in src.qd])
             solves.append(LinearSystem(qd, lhs, rhs, f"post-impact velocities of reset {rs.name}"))
     if rs.flip:
@@ -363,7 +373,7 @@ def derive_reset(spec: Spec, guard, phases: dict) -> ResetModel:
             solves.append(LinearSystem(qd_t, J_t, bd, f"velocities in phase {dst.name} after reset {rs.name}"))
         q, qd, anc = q_t, qd_t, anc_t
     state = sp.Matrix(list(q) + list(qd) + list(anc) + list(clk))
-    return ResetModel(rs.name, guard.name, src.name, dst.name, rs.kind, state, impact_qd, solves)
+    return ResetModel(rs.name, guard.name, src.name, dst.name, rs.kind, state, impact_qd, solves, stick_impulse)
 
 
 def impact_frame(spec: Spec, rs, src: PhaseModel):

@@ -79,7 +79,7 @@ def to_groups(expr, nd: Nondim, spec: Spec, what: str):
 class NondimPhase:
     M: sp.Matrix
     h: sp.Matrix
-    contacts: list               # ('pin', A_hat, bias_hat), ('leg', lambda_hat, None) or ('leg_system', A_hat, b_hat)
+    contacts: list               # ('pin' | 'slide', A_hat, bias_hat, normal, sliding, mu), ('leg', lambda_hat, None) or ('leg_system', A_hat, b_hat)
     clock_rate: sp.Expr | None
     state_scale: list            # x = scale * x_hat
     subs: dict                   # dimensional state symbol -> scale * hat symbol
@@ -125,12 +125,15 @@ def phase_equations(spec: Spec, ph: PhaseModel, nd: Nondim) -> NondimPhase:
     contacts = []
     force_scale = sc["mass"] * sc["length"] / sc["time"] ** 2
     for cm in ph.contacts:
-        if cm.kind == "pin":
+        if cm.kind in ("pin", "slide"):
             A_hat = (cm.A.xreplace(presc) * Sq / sc["length"]).applyfunc(
                 lambda e: to_groups(dimless(e), nd, spec, f"contact Jacobian {cm.name}"))
             b_hat = (cm.bias.xreplace(presc) * sc["time"] ** 2 / sc["length"]).applyfunc(
                 lambda e: to_groups(dimless(e), nd, spec, f"contact bias {cm.name}"))
-            contacts.append(("pin", A_hat, b_hat))
+            normal = tuple(v if isinstance(v, float) else to_groups(dimless(sp.sympify(v)), nd, spec,
+                                                                  f"contact normal {cm.name}") for v in cm.normal)
+            mu = to_groups(dimless(cm.friction), nd, spec, f"friction of {cm.name}") if cm.sliding else None
+            contacts.append((cm.kind, A_hat, b_hat, normal, cm.sliding, mu))
         elif cm.leg_system is None:
             lam = (cm.leg_lambda.xreplace(presc) / force_scale).applyfunc(
                 lambda e: to_groups(dimless(e), nd, spec, f"leg force {cm.name}"))

@@ -53,10 +53,11 @@ def parse_range(text):
         raise ValueError(f"'{text}': write the interval as (-inf, high) or (low, inf)")
     if lo is not None and hi is not None and not lo <= hi:
         raise ValueError(f"'{text}': the low bound exceeds the high bound")
-    return {"text": text.strip(), "low": lo, "high": hi,
-            "low_closed": m.group(1) == "[" and lo is not None, "high_closed": m.group(4) == "]" and hi is not None,
-            # "[0, inf]": +inf itself is a value (a friction coefficient: no slip)
-            "infinite": hi is None and m.group(4) == "]"}
+    out = {"text": text.strip(), "low": lo, "high": hi,
+           "low_closed": m.group(1) == "[" and lo is not None, "high_closed": m.group(4) == "]" and hi is not None}
+    if hi is None and m.group(4) == "]":
+        out["infinite"] = True     # "[0, inf]": +inf itself is a value (a friction coefficient: no slip)
+    return out
 
 
 def in_range(value, rng):

@@ -70,6 +70,13 @@ class SympyToCasadi:
             return ca.power(b, self(exp))
         if isinstance(e, sp.atan2):
             return ca.atan2(self(e.args[0]), self(e.args[1]))
+        if isinstance(e, (sp.Min, sp.Max)):
+            fold = ca.fmin if isinstance(e, sp.Min) else ca.fmax
+            args = sorted(e.args, key=sp.default_sort_key)
+            out = self(args[0])
+            for a in args[1:]:
+                out = fold(out, self(a))
+            return out
         f = _UNARY.get(e.func)
         if f is not None:
             return f(self(e.args[0]))

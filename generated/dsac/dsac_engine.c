@@ -269,17 +269,22 @@ static const phase_info PHASES[DSAC_N_PHASES] = {
 typedef struct {
     int phase, local, direction, next, outcome, at_entry, section_only;
     fn_t jac, reset, reset_jac;
+    int family;      /* the spec guard this one copies into a derived contact mode (itself when none) */
 } guard_info;
+
+/* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
+ * entered with its force outside the friction cone slides at once: modelgen.friction) */
+#define AT_ENTRY_FIRE (-2)
 
 static const guard_info GUARDS[DSAC_N_GUARDS] = {
     { 0, 0, 1, -1, 3, -1, 0,
-      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL },  /* fall_back */
+      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 0 },  /* fall_back */
     { 0, 1, 1, 1, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac) },  /* impact */
+      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 1 },  /* impact */
     { 1, 0, 1, 1, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac) },  /* motor_phase */
+      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 2 },  /* motor_phase */
     { 1, 1, 1, 0, -1, 4, 0,
-      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac) }  /* release */
+      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 3 }  /* release */
 };
 
 #ifndef DSAC_RT_ONLY
@@ -588,7 +593,7 @@ static void entry_guards(dsac_workspace* ws, const phase_info* ph, const casadi_
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
         int lenient = !strict_entry && G->at_entry >= 0 && G->direction * ws->g[i] >= 0;
-        if ((ph->guard_ids[i] == disarm || lenient) && G->direction != 0) {
+        if (((disarm >= 0 && G->family == GUARDS[disarm].family) || lenient) && G->direction != 0) {
             casadi_real a = CLIMB_F(fabs)(ws->g[i]);
             ws->g[i] = G->direction * (a > TINY ? a : TINY);
         }
@@ -625,6 +630,7 @@ static void record_inside(dsac_workspace* ws, const phase_info* ph, casadi_real 
 }
 
 typedef struct {
+    int immediate;   /* the guard fired as the phase began (at_entry fire): no saltation */
     int guard;       /* local guard index that fired, -1 none */
     int outcome;     /* COMPLETED for a guard with a reset */
     casadi_real d;   /* phase time of the end */
@@ -640,6 +646,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
     int i, rejected = 0, n = ph->nxa;
     long steps = 0;
     r.guard = -1;
+    r.immediate = 0;
     r.outcome = DSAC_COMPLETED;
     r.d = 0;
     prepare(ws, ph, p);
@@ -916,7 +923,7 @@ static int simulate_impl(dsac_workspace* ws, const dsac_options* opt, int phase,
     if (max_events <= 0) max_events = 20 * (stops > 1 ? stops : 1) + 20;
     p = P;
     for (i = 0; i < DSAC_N_GUARDS; i++)
-        active_all[i] = !(GUARDS[i].section_only && i != stop_guard);
+        active_all[i] = !(GUARDS[i].section_only && (stop_guard < 0 || GUARDS[i].family != GUARDS[stop_guard].family));
     active_all[DSAC_N_GUARDS] = 0;
     for (i = 0; i < PHASES[phase].nx; i++) ws->x[i] = x0[i];
     if (var)
@@ -961,7 +968,20 @@ static int simulate_impl(dsac_workspace* ws, const dsac_options* opt, int phase,
                 log_event(ws, t, gid, cur, -1, DSAC_INTEGRATION_FAILED, ws->y, NULL, work);
                 return DSAC_INTEGRATION_FAILED;
             }
-            if (var) {
+            if (var && r.immediate) {
+                /* a switch at the instant the phase began: its time does not move with the state */
+                call1(ws, G->reset_jac, ws->y, p, ws->jac2, NULL);
+                for (i = 0; i < ph->nx * ns; i++) ws->Phitmp[i] = ws->Phi[i];
+                {
+                    int r2, c, q, nx = ph->nx;
+                    for (c = 0; c < ns; c++)
+                        for (r2 = 0; r2 < nph->nx; r2++) {
+                            casadi_real acc = 0;
+                            for (q = 0; q < nx; q++) acc += ws->jac2[q * nph->nx + r2] * ws->Phitmp[c * nx + q];
+                            ws->Phi[c * nph->nx + r2] = acc;
+                        }
+                }
+            } else if (var) {
                 /* saltation: Phi <- DR (Phi - f (dg^T Phi) / (dg . f)), f = f(x-) in ws->k[12] */
                 casadi_real denom = 0, nf = 0, ng = 0;
                 int r2, c, q, nx = ph->nx;
@@ -994,7 +1014,7 @@ static int simulate_impl(dsac_workspace* ws, const dsac_options* opt, int phase,
             disarm = G->next == cur ? gid : -1;
             cur = G->next;
             ws->phase = cur;
-            if (gid == stop_guard) {
+            if (stop_guard >= 0 && G->family == GUARDS[stop_guard].family) {
                 count++;
                 if (count >= stops) {
                     if (var && J_out != NULL)
@@ -1135,22 +1155,30 @@ static void rt_add_time(dsac_rt_state* st, casadi_real d) {
 /* the real-time stepper enters phase st->phase at ws->y: [p; pre(p)], the
  * guards there (a disarmed one moved off its surface), an at-entry outcome, k[0] = f(y) */
 static int rt_enter(dsac_rt_state* st, dsac_workspace* ws, const dsac_options* opt) {
-    const phase_info* ph = &PHASES[st->phase];
-    int i;
-    prepare(ws, ph, st->p);
-    entry_guards(ws, ph, ws->y, st->p, st->disarm, opt->strict_entry);
-    for (i = 0; i < ph->ng; i++) {
-        const guard_info* G = &GUARDS[ph->guard_ids[i]];
-        if (!G->section_only && G->at_entry >= 0 && opt->strict_entry && G->direction * ws->g[i] >= 0) {
-            st->last_guard = ph->guard_ids[i];
-            st->n_events++;
-            return st->outcome = G->at_entry;
+    const phase_info* ph;
+    int i, entries;
+    /* a guard that fires at entry (a stick mode entered outside the cone) switches the mode at
+     * once; the derived modes it leads to have no such guard, so two entries suffice */
+    for (entries = 0; entries < 2; entries++) {
+        int fired = -1;
+        ph = &PHASES[st->phase];
+        prepare(ws, ph, st->p);
+        entry_guards(ws, ph, ws->y, st->p, st->disarm, opt->strict_entry);
+        for (i = 0; i < ph->ng; i++) {
+            const guard_info* G = &GUARDS[ph->guard_ids[i]];
+            if (!G->section_only && G->at_entry >= 0 && opt->strict_entry && G->direction * ws->g[i] >= 0) {
+                st->last_guard = ph->guard_ids[i];
+                st->n_events++;
+                return st->outcome = G->at_entry;
+            }
         }
+        rhs(ws, ph, ws->y, ws->k[0]);
+        if (!all_finite(ws->k[0], ph->nxa)) return st->outcome = DSAC_INVALID_INPUT;
+        (void)fired;
+        (void)i;
+        return DSAC_COMPLETED;
     }
-    rhs(ws, ph, ws->y, ws->k[0]);
-    if (!all_finite(ws->k[0], ph->nxa)) return st->outcome = DSAC_INVALID_INPUT;
-    (void)i;
-    return DSAC_COMPLETED;
+    return st->outcome = DSAC_INVALID_INPUT;
 }
 
 int dsac_rt_advance(dsac_rt_state* st, dsac_workspace* ws, casadi_real dt, int substeps,

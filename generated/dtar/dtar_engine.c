@@ -538,6 +538,7 @@ static void record_inside(dtar_workspace* ws, const phase_info* ph, casadi_real 
 }
 
 typedef struct {
+    int immediate;   /* the guard fired as the phase began (at_entry fire): no saltation */
     int guard;       /* local guard index that fired, -1 none */
     int outcome;     /* COMPLETED for a guard with a reset */
     casadi_real d;   /* phase time of the end */
@@ -553,6 +554,7 @@ static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const ph
     int i, rejected = 0, n = ph->nxa;
     long steps = 0;
     r.guard = -1;
+    r.immediate = 0;
     r.outcome = DTAR_COMPLETED;
     r.d = 0;
     prepare(ws, ph, p);
@@ -905,14 +907,22 @@ static void rt_add_time(dtar_rt_state* st, casadi_real d) {
 /* the real-time stepper enters phase st->phase at ws->y: [p; pre(p)], the
  * guards there (a disarmed one moved off its surface), an at-entry outcome, k[0] = f(y) */
 static int rt_enter(dtar_rt_state* st, dtar_workspace* ws, const dtar_options* opt) {
-    const phase_info* ph = &PHASES[st->phase];
-    int i;
-    prepare(ws, ph, st->p);
-    entry_guards(ws, ph, ws->y, st->p, st->disarm, opt->strict_entry);
-    rhs(ws, ph, ws->y, ws->k[0]);
-    if (!all_finite(ws->k[0], ph->nxa)) return st->outcome = DTAR_INVALID_INPUT;
-    (void)i;
-    return DTAR_COMPLETED;
+    const phase_info* ph;
+    int i, entries;
+    /* a guard that fires at entry (a stick mode entered outside the cone) switches the mode at
+     * once; the derived modes it leads to have no such guard, so two entries suffice */
+    for (entries = 0; entries < 2; entries++) {
+        int fired = -1;
+        ph = &PHASES[st->phase];
+        prepare(ws, ph, st->p);
+        entry_guards(ws, ph, ws->y, st->p, st->disarm, opt->strict_entry);
+        rhs(ws, ph, ws->y, ws->k[0]);
+        if (!all_finite(ws->k[0], ph->nxa)) return st->outcome = DTAR_INVALID_INPUT;
+        (void)fired;
+        (void)i;
+        return DTAR_COMPLETED;
+    }
+    return st->outcome = DTAR_INVALID_INPUT;
 }
 
 int dtar_rt_advance(dtar_rt_state* st, dtar_workspace* ws, casadi_real dt, int substeps,

@@ -264,15 +264,20 @@ static const phase_info PHASES[RIMLESS_WHEEL_N_PHASES] = {
 typedef struct {
     int phase, local, direction, next, outcome, at_entry, section_only;
     fn_t jac, reset, reset_jac;
+    int family;      /* the spec guard this one copies into a derived contact mode (itself when none) */
 } guard_info;
+
+/* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
+ * entered with its force outside the friction cone slides at once: modelgen.friction) */
+#define AT_ENTRY_FIRE (-2)
 
 static const guard_info GUARDS[RIMLESS_WHEEL_N_GUARDS] = {
     { 0, 0, 1, -1, 2, -1, 0,
-      FULL_ONLY(rimless_wheel_e_guard_lift_off_jac), NULL, NULL },  /* lift_off */
+      FULL_ONLY(rimless_wheel_e_guard_lift_off_jac), NULL, NULL, 0 },  /* lift_off */
     { 0, 1, -1, 0, -1, -1, 1,
-      FULL_ONLY(rimless_wheel_e_guard_next_spoke_jac), rimless_wheel_e_reset_next_spoke, FULL_ONLY(rimless_wheel_e_reset_next_spoke_jac) },  /* next_spoke */
+      FULL_ONLY(rimless_wheel_e_guard_next_spoke_jac), rimless_wheel_e_reset_next_spoke, FULL_ONLY(rimless_wheel_e_reset_next_spoke_jac), 1 },  /* next_spoke */
     { 0, 2, -1, -1, 3, 3, 0,
-      FULL_ONLY(rimless_wheel_e_guard_rolled_back_jac), NULL, NULL }  /* rolled_back */
+      FULL_ONLY(rimless_wheel_e_guard_rolled_back_jac), NULL, NULL, 2 }  /* rolled_back */
 };
 
 #ifndef RIMLESS_WHEEL_RT_ONLY
@@ -566,7 +571,7 @@ static void entry_guards(rimless_wheel_workspace* ws, const phase_info* ph, cons
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
         int lenient = !strict_entry && G->at_entry >= 0 && G->direction * ws->g[i] >= 0;
-        if ((ph->guard_ids[i] == disarm || lenient) && G->direction != 0) {
+        if (((disarm >= 0 && G->family == GUARDS[disarm].family) || lenient) && G->direction != 0) {
             casadi_real a = CLIMB_F(fabs)(ws->g[i]);
             ws->g[i] = G->direction * (a > TINY ? a : TINY);
         }
@@ -603,6 +608,7 @@ static void record_inside(rimless_wheel_workspace* ws, const phase_info* ph, cas
 }
 
 typedef struct {
+    int immediate;   /* the guard fired as the phase began (at_entry fire): no saltation */
     int guard;       /* local guard index that fired, -1 none */
     int outcome;     /* COMPLETED for a guard with a reset */
     casadi_real d;   /* phase time of the end */
@@ -618,6 +624,7 @@ static phase_end run_phase(rimless_wheel_workspace* ws, const rimless_wheel_opti
     int i, rejected = 0, n = ph->nxa;
     long steps = 0;
     r.guard = -1;
+    r.immediate = 0;
     r.outcome = RIMLESS_WHEEL_COMPLETED;
     r.d = 0;
     prepare(ws, ph, p);
@@ -894,7 +901,7 @@ static int simulate_impl(rimless_wheel_workspace* ws, const rimless_wheel_option
     if (max_events <= 0) max_events = 20 * (stops > 1 ? stops : 1) + 20;
     p = P;
     for (i = 0; i < RIMLESS_WHEEL_N_GUARDS; i++)
-        active_all[i] = !(GUARDS[i].section_only && i != stop_guard);
+        active_all[i] = !(GUARDS[i].section_only && (stop_guard < 0 || GUARDS[i].family != GUARDS[stop_guard].family));
     active_all[RIMLESS_WHEEL_N_GUARDS] = 0;
     for (i = 0; i < PHASES[phase].nx; i++) ws->x[i] = x0[i];
     if (var)
@@ -939,7 +946,20 @@ static int simulate_impl(rimless_wheel_workspace* ws, const rimless_wheel_option
                 log_event(ws, t, gid, cur, -1, RIMLESS_WHEEL_INTEGRATION_FAILED, ws->y, NULL, work);
                 return RIMLESS_WHEEL_INTEGRATION_FAILED;
             }
-            if (var) {
+            if (var && r.immediate) {
+                /* a switch at the instant the phase began: its time does not move with the state */
+                call1(ws, G->reset_jac, ws->y, p, ws->jac2, NULL);
+                for (i = 0; i < ph->nx * ns; i++) ws->Phitmp[i] = ws->Phi[i];
+                {
+                    int r2, c, q, nx = ph->nx;
+                    for (c = 0; c < ns; c++)
+                        for (r2 = 0; r2 < nph->nx; r2++) {
+                            casadi_real acc = 0;
+                            for (q = 0; q < nx; q++) acc += ws->jac2[q * nph->nx + r2] * ws->Phitmp[c * nx + q];
+                            ws->Phi[c * nph->nx + r2] = acc;
+                        }
+                }
+            } else if (var) {
                 /* saltation: Phi <- DR (Phi - f (dg^T Phi) / (dg . f)), f = f(x-) in ws->k[12] */
                 casadi_real denom = 0, nf = 0, ng = 0;
                 int r2, c, q, nx = ph->nx;
@@ -972,7 +992,7 @@ static int simulate_impl(rimless_wheel_workspace* ws, const rimless_wheel_option
             disarm = G->next == cur ? gid : -1;
             cur = G->next;
             ws->phase = cur;
-            if (gid == stop_guard) {
+            if (stop_guard >= 0 && G->family == GUARDS[stop_guard].family) {
                 count++;
                 if (count >= stops) {
                     if (var && J_out != NULL)
@@ -1113,22 +1133,30 @@ static void rt_add_time(rimless_wheel_rt_state* st, casadi_real d) {
 /* the real-time stepper enters phase st->phase at ws->y: [p; pre(p)], the
  * guards there (a disarmed one moved off its surface), an at-entry outcome, k[0] = f(y) */
 static int rt_enter(rimless_wheel_rt_state* st, rimless_wheel_workspace* ws, const rimless_wheel_options* opt) {
-    const phase_info* ph = &PHASES[st->phase];
-    int i;
-    prepare(ws, ph, st->p);
-    entry_guards(ws, ph, ws->y, st->p, st->disarm, opt->strict_entry);
-    for (i = 0; i < ph->ng; i++) {
-        const guard_info* G = &GUARDS[ph->guard_ids[i]];
-        if (!G->section_only && G->at_entry >= 0 && opt->strict_entry && G->direction * ws->g[i] >= 0) {
-            st->last_guard = ph->guard_ids[i];
-            st->n_events++;
-            return st->outcome = G->at_entry;
+    const phase_info* ph;
+    int i, entries;
+    /* a guard that fires at entry (a stick mode entered outside the cone) switches the mode at
+     * once; the derived modes it leads to have no such guard, so two entries suffice */
+    for (entries = 0; entries < 2; entries++) {
+        int fired = -1;
+        ph = &PHASES[st->phase];
+        prepare(ws, ph, st->p);
+        entry_guards(ws, ph, ws->y, st->p, st->disarm, opt->strict_entry);
+        for (i = 0; i < ph->ng; i++) {
+            const guard_info* G = &GUARDS[ph->guard_ids[i]];
+            if (!G->section_only && G->at_entry >= 0 && opt->strict_entry && G->direction * ws->g[i] >= 0) {
+                st->last_guard = ph->guard_ids[i];
+                st->n_events++;
+                return st->outcome = G->at_entry;
+            }
         }
+        rhs(ws, ph, ws->y, ws->k[0]);
+        if (!all_finite(ws->k[0], ph->nxa)) return st->outcome = RIMLESS_WHEEL_INVALID_INPUT;
+        (void)fired;
+        (void)i;
+        return RIMLESS_WHEEL_COMPLETED;
     }
-    rhs(ws, ph, ws->y, ws->k[0]);
-    if (!all_finite(ws->k[0], ph->nxa)) return st->outcome = RIMLESS_WHEEL_INVALID_INPUT;
-    (void)i;
-    return RIMLESS_WHEEL_COMPLETED;
+    return st->outcome = RIMLESS_WHEEL_INVALID_INPUT;
 }
 
 int rimless_wheel_rt_advance(rimless_wheel_rt_state* st, rimless_wheel_workspace* ws, casadi_real dt, int substeps,

@@ -106,7 +106,7 @@ def climb_rate(model, section, s, p, leaps, sim=None):
     if not r.ok:
         return None
     y0 = _height(model, section.phase, np.array(section.to_state(s, p)).ravel(), p)
-    ys = [_height(model, ev.next_phase, ev.x_plus, ev.p) for ev in r.trajectory.events if ev.guard == section.guard]
+    ys = [_height(model, ev.next_phase, ev.x_plus, ev.p) for ev in r.trajectory.events if ev.guard in section.members]
     return float((ys[-1] - y0) / leaps) if ys else None
 
 

@@ -395,7 +395,7 @@ def leaps_scene(model, p, leaps=4, strict_entry=None):
     res = poincare_map(model, section, s0, p, leaps=leaps, record=True, strict_entry=strict_entry)
     tr = res.trajectory
     pieces, _sign = pieces_of(_drawing(model), tr)
-    done = [e for e in tr.events if e.guard == section.guard]
+    done = [e for e in tr.events if e.guard in section.members]
     scene = Scene(model, pieces, environment=[(-np.inf, np.inf, np.asarray(p, float))],
                   title=f"{model.desc['title']}")
     scene.leap_time = (done[-1].t - scene.t0) / len(done) if done else scene.duration

@@ -52,7 +52,7 @@ def plot_trajectory(model, traj, path, section=None, title=None):
     rows = len(names) + len(extra) + (1 if "phi" in model.desc.get("prescribed", {}) else 0)
     fig = plt.figure(figsize=(10, 1.9 * rows))
     gs = fig.add_gridspec(rows, 2, width_ratios=[2.2, 1])
-    ev_t = [e.t for e in traj.events if section is None or e.guard == section]
+    ev_t = [e.t for e in traj.events if section is None or model.family(e.guard) == section]
     r = 0
     axes = []
     for i, nm in enumerate(names):
@@ -67,7 +67,7 @@ def plot_trajectory(model, traj, path, section=None, title=None):
         tt, vv = own[nm]
         ax.plot(tt, vv, lw=1)
         if nm in ("theta", "psi"):
-            cross = [e for e in traj.events if (section is None or e.guard == section) and e.x_plus is not None
+            cross = [e for e in traj.events if (section is None or model.family(e.guard) == section) and e.x_plus is not None
                      and nm in model.desc["phases"][e.next_phase]["state"]]
             ax.plot([e.t for e in cross],
                     [e.x_plus[model.desc["phases"][e.next_phase]["state"].index(nm)] for e in cross],
@@ -93,7 +93,7 @@ def plot_trajectory(model, traj, path, section=None, title=None):
     axp = fig.add_subplot(gs[:, 1])
     if "theta" in own and "theta_dot" in own:
         axp.plot(own["theta"][1], own["theta_dot"][1], lw=0.8)
-        cross = [e for e in traj.events if (section is None or e.guard == section) and e.x_plus is not None
+        cross = [e for e in traj.events if (section is None or model.family(e.guard) == section) and e.x_plus is not None
                  and "theta" in model.desc["phases"][e.next_phase]["state"]]
         st = model.desc["phases"]
         axp.plot([e.x_plus[st[e.next_phase]["state"].index("theta")] for e in cross],

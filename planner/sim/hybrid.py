@@ -180,15 +180,20 @@ class Simulator:
         samples_x = [np.array(xa[:nx])]
         gvals = np.array(flow.guard_values(xa[:nx], p)).ravel() if flow.guards else np.zeros(0)
         for i in range(len(flow.guards)):
-            lenient = (not self.strict_entry and self.guards[flow.guards[i]].get("at_entry")
+            lenient = (not self.strict_entry and self.guards[flow.guards[i]].get("at_entry") not in (None, "fire")
                        and dirs[i] * gvals[i] >= 0.0)
             if flow.guards[i] in disarm or lenient:
                 # starting on this guard's surface: it must leave and come back to fire
                 gvals[i] = dirs[i] * max(abs(gvals[i]), 1e-300) if dirs[i] else gvals[i]
         for i in idx:
             ae = self.guards[flow.guards[i]].get("at_entry")
-            if ae and self.strict_entry and dirs[i] * gvals[i] >= 0.0:
+            if ae and ae != "fire" and self.strict_entry and dirs[i] * gvals[i] >= 0.0:
                 return ae, t0, xa, (samples_t, samples_x)
+        for i in idx:
+            # a mode switch at the phase's first instant (a stick mode entered outside its cone)
+            if self.guards[flow.guards[i]].get("at_entry") == "fire" and dirs[i] * gvals[i] >= 0.0 \
+                    and flow.enabled_at(i, xa[:nx], p):
+                return flow.guards[i], t0, xa, (samples_t, samples_x)
         if friction is not None:
             fr = self._friction_violation(phase, xa[:nx], p, friction)
             if fr is not None and fr > 0:
@@ -339,12 +344,12 @@ class Simulator:
         check_mass_matrix(model, phase, x, p)
         # pure section guards (identity resets into the same phase) only matter when asked for
         active_all = {g for g, gd in self.guards.items()
-                      if not (gd["next"] == gd["phase"] and g != stop_guard)}
+                      if not (gd["next"] == gd["phase"] and model.family(g) != stop_guard)}
         if max_events is None:
             max_events = 20 * max(stops, 1) + 20
         count = 0
         t = t0
-        disarm = {stop_guard} if stop_guard else set()
+        disarm = {g for g in self.guards if model.family(g) == stop_guard} if stop_guard else set()
         checked = (phase, p)
         for _ in range(max_events):
             if checked[0] != phase or checked[1] is not p:
@@ -381,7 +386,7 @@ class Simulator:
             # leave that surface before it can fire again
             disarm = {name} if nxt == phase else set()
             x, phase = xp, nxt
-            if name == stop_guard:
+            if stop_guard is not None and model.family(name) == stop_guard:
                 count += 1
                 if count >= stops:
                     traj.t_end = t

@@ -123,6 +123,20 @@ class Model:
                 raise ModelError(f"parameter {pd['name']} = {v:.6g}{how} is outside its admissible range "
                                  f"{rng['text']} [{pd['unit']}] of model {self.name} ({pd['description']})")
 
+    def family(self, guard):
+        """The spec guard a guard copies into a derived contact mode (modelgen.friction), else itself:
+        sections and stops count every member of a family."""
+        gd = self.desc["guards"].get(guard)
+        return (gd.get("family") or guard) if gd is not None else guard
+
+    def fires_at_entry(self, guard, x, p):
+        """Whether guard (at_entry "fire") fires as its phase begins at x: past zero and enabled."""
+        gd = self.desc["guards"][guard]
+        if gd.get("at_entry") != "fire" or gd["direction"] * float(self.f(f"guard_{guard}")(x, p)) < 0:
+            return False
+        en = self.functions.get(f"guard_{guard}_enabled")
+        return en is None or bool(np.all(np.asarray(en(x, p)) > 0))
+
     def f(self, name):
         try:
             return self.functions[name]

@@ -37,6 +37,8 @@ class Section:
                              f"(valid: {', '.join(self.model.desc['sections'])})")
         self.desc = desc
         self.guard = desc["guard"]
+        # the guard and its copies in derived contact modes (a release while sliding is a release)
+        self.members = frozenset(g for g in self.model.desc["guards"] if self.model.family(g) == self.guard)
         self.phase = desc["phase"]
         self.state_names = desc["state"]
         self.to_state = self.model.f(f"section_{self.name}_to_state")
@@ -195,7 +197,8 @@ def _compiled_events(raw, rows, leaps, stop_guard, guards, names):
         events.append(Event(float(tw[i, 0]), name, phase_names[ph], phase_names[nxt] if nxt >= 0 else None,
                             xm[i, :nx[ph]].copy(), xp[i, :nx[nxt]].copy() if nxt >= 0 else None, pe,
                             float(tw[i, 1])))
-        if completed_guard == stop_guard and outcome == "completed":
+        if completed_guard is not None and guards[completed_guard].get("family", completed_guard) == stop_guard \
+                and outcome == "completed":
             count += 1
     return events
 

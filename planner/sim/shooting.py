@@ -91,6 +91,13 @@ class Shooting:
                 # flow builds one accumulated function per number of steps) without bound
                 self.nonfinite += 1
                 return np.full(len(z), np.nan), np.full((len(z), len(z)), np.nan)
+            if m.desc["guards"][guard].get("at_entry") == "fire" and m.fires_at_entry(guard, x, p):
+                # a mode switch at the phase's first instant: duration 0, no saltation
+                r[ns + j], J[ns + j, ns + j] = T[j], 1.0
+                x_new = np.array(m.f(f"reset_{guard}")(x, p)).ravel()
+                DR = np.array(m.f(f"reset_{guard}_jac")(x, p))
+                D, mono, x = DR @ D, DR @ mono, x_new
+                continue
             xe, Phi, fe = flow.flow_jac(xa, p, T[j])
             xm, Phi, fe = xe[:nx], Phi[:nx, :nx], fe[:nx]
             Dm = Phi @ D
@@ -153,7 +160,7 @@ def _sequence_of(tr, section):
         seq.append((ev.phase, ev.guard, leap))
         durations.append(ev.t - t_prev)
         t_prev = ev.t
-        if ev.guard == section.guard:
+        if ev.guard in section.members:
             leap += 1
     return seq, durations
 
@@ -353,7 +360,7 @@ def orbit_at(model, section, s, p, period=1, controls=None, sim=None, expected=N
         else:
             stance += dt
         work += ev.work
-        if ev.guard == section.guard:
+        if ev.guard in section.members:
             y = _height(model, ev.next_phase, ev.x_plus, ev.p)
             climbs.append(y - y_prev)
             y_prev = y

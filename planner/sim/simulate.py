@@ -34,7 +34,7 @@ def simulate_leaps(model: Model, section: str, p, leaps: int, start=None, contro
     res = poincare_map(model, sec, s0, p, leaps=leaps, controls=controls, record=True, friction=friction,
                        strict_entry=strict_entry, changes=changes)
     tr = res.trajectory
-    crossings = [e for e in tr.events if e.guard == sec.guard]
+    crossings = [e for e in tr.events if e.guard in sec.members]
     pts = [[float(v) for v in sec.from_state(e.x_plus, e.p).full().ravel()] for e in crossings]
     report = {"model": model.name, "section": sec.name, "state_names": sec.state_names,
               "start": [float(v) for v in s0], "leaps_requested": leaps, "leaps_completed": len(crossings),
