@@ -219,7 +219,7 @@ def check_mirrors(spec):
         acted = set(fl.coordinates)
         for ph, sp_ph in phases.items():
             state = {c.name for c in sp_ph.coordinates} | {a.name for a in sp_ph.anchors}
-            if not acted <= state:
+            if sp_ph.mode_of is not None or not acted <= state:   # a derived mode: checked as its phase
                 continue
             emb = {sp.Symbol(k, real=True): v for k, v in sp_ph.embedding.items()} if sp_ph.embedding else {}
             sub = {sp.Symbol(k, real=True): v for k, v in fl.coordinates.items()}
@@ -264,7 +264,8 @@ def build_drawing(builder):
         *_unused, c, _cm = builder.phase_core(ph, env)
         vals = []
         for n in names:
-            X, Y = dr.points[n][phname]
+            # a derived contact mode (modelgen.friction) is drawn as the spec phase it belongs to
+            X, Y = dr.points[n][spec.phases[phname].mode_of or phname]
             vals += [c(X), c(Y)]
         active = [k for k in dr.contacts if k in spec.phases[phname].contacts]
         for k in active:

@@ -145,8 +145,9 @@ def _equations_md(spec, phases, resets, nd, nd_phases, defaults_groups):
         h = [(i + 1, _latex(ph.h[i])) for i in range(ph.n)]
         cts = []
         for c in ph.contacts:
-            if c.kind == "pin":
-                cts.append({"name": c.name, "kind": c.kind, "A": _latex(c.A), "bias": _latex(c.bias)})
+            if c.kind in ("pin", "slide"):
+                cts.append({"name": c.name, "kind": c.kind, "A": _latex(c.A), "bias": _latex(c.bias),
+                            "sliding": c.sliding, "mu": _latex(c.friction) if c.friction is not None else None})
             else:
                 cts.append({"name": c.name, "kind": c.kind,
                             # over the budget: -J^-T Q_leg is written as the solve it is at run time

@@ -12,6 +12,7 @@ into their own CasADi-generated file so that the model's <model>_functions.c is 
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 import tempfile
@@ -229,7 +230,8 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
     return {
         "name": name, "NAME": name.upper(), "version": ENGINE_VERSION,
         "np": len(desc["parameters"]), "params": [p["name"] for p in desc["parameters"]],
-        "defaults": [repr(float(p["default"])) for p in desc["parameters"]],
+        "defaults": [repr(float(p["default"])) if math.isfinite(float(p["default"])) else "INFINITY"   # C99 math.h
+                     for p in desc["parameters"]],
         "phases": ph_ctx, "guards": g_ctx, "sections": s_ctx,
         "has_enabled": any(p["has_enabled"] for p in ph_ctx),
         "has_fire": any(gd.get("at_entry") == "fire" for gd in desc["guards"].values()),

@@ -99,6 +99,14 @@ def expand_friction(spec):
                 g2.name, g2.phase, g2.family = f"{gname}_{name}", name, gd.family or gname
                 if gd.next == ph:
                     g2.next = name
+                elif gd.outcome is None and c not in spec.phases[gd.next].contacts and \
+                        spec.resets[gd.reset].kind == "identity":
+                    # leaving the wall while sliding: the normal velocity is zero on the exact motion
+                    # but carries the integration's rounding; a sliding impact of that size removes it
+                    # (else a release with a normal velocity of -1e-16 reads as a fall back)
+                    rname = f"{c}_release_slip_{SIDES[s]}"
+                    new_resets[rname] = Reset(rname, "plastic_impact", contact=c, sliding=s)
+                    g2.reset = rname
                 new_guards[g2.name] = g2
             # the slip stops (v_t back to zero): stick, reverse, or no consistent mode
             inside = [-k["stick_n"] - k["stick_t"] * inv_mu, -k["stick_n"] + k["stick_t"] * inv_mu]
@@ -117,7 +125,7 @@ def expand_friction(spec):
     # impacts into a frictional stick phase: stick, or slide on the cone's edge
     for gname, gd in list(spec.guards.items()):
         c = stick_phases.get(gd.next)
-        if c is None or gd.outcome is not None:
+        if c is None or gd.outcome is not None or gd.phase == gd.next:
             continue
         rs = spec.resets[gd.reset]
         if rs.kind != "plastic_impact" or rs.contact != c:

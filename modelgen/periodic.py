@@ -36,10 +36,13 @@ def _functions_of_phase(desc, functions, phase):
     contact forces, motor, ...), its guards and their Jacobians, its resets (their outputs in the
     target phase's state) and the extractions of its sections."""
     periodic = {c["name"] for c in desc["coordinates"] if c.get("period")}
+    longer = [ph for ph in desc["phases"] if ph != phase and ph.startswith(phase + "_")]
     out = []
     # the drawn points last: a failure names the dynamics' own function first
     for f in sorted(functions, key=lambda name: (name.endswith("_drawing"), name)):
         if not (f.startswith(phase + "_") and functions[f].n_in() == 2 and functions[f].name_in(0) == "x"):
+            continue
+        if any(f.startswith(other + "_") for other in longer):   # another phase's (stance_slip_pos_*)
             continue
         if f == f"{phase}_base":          # the base coordinates themselves (then their rates)
             wrap = [i for i, c in enumerate(desc["coordinates"]) if c.get("period")]
@@ -116,7 +119,9 @@ def check_periodic_coordinates(spec: Spec, functions: dict, desc: dict) -> None:
     if not periodic:
         return
     rng = np.random.default_rng(20261217)
-    p0 = np.array([p.default for p in spec.parameters], float)
+    # an infinite default (a friction coefficient: no slip) is checked at a finite value, where the
+    # derived slip modes are defined
+    p0 = np.array([p.default if np.isfinite(p.default) else 1.0 for p in spec.parameters], float)
     for cname in periodic:
         checked = 0
         for phase, pd in desc["phases"].items():

@@ -251,19 +251,34 @@ typedef struct {
     int nx, nxa, ng, has_work, clock_index, timeout, n_contact, nq;
     fn_t f, fg, jac, guards, times, contact, mass, pre;
     int guard_ids[DSAC_NG_MAX];
+    fn_t enabled;    /* per guard the least of its enabling conditions (model.json enabled_when) */
 } phase_info;
 
 static const phase_info PHASES[DSAC_N_PHASES] = {
-    { 7, 8, 2, 1, 6, 1, 0, 3,
+    { 7, 8, 5, 1, 6, 1, 0, 3,
       dsac_e_flight_f, dsac_e_flight_fg, FULL_ONLY(dsac_e_flight_jac), dsac_e_flight_guards,
       FULL_ONLY(dsac_e_flight_times), NULL,
       FULL_ONLY(dsac_e_flight_mass), dsac_e_flight_pre,
-      { 0, 1 } },
-    { 7, 8, 2, 1, 6, 2, 2, 3,
+      { 0, 1, 2, 3, 4 },
+      dsac_e_flight_enabled },
+    { 7, 8, 4, 1, 6, 2, 2, 3,
       dsac_e_stance_f, dsac_e_stance_fg, FULL_ONLY(dsac_e_stance_jac), dsac_e_stance_guards,
       FULL_ONLY(dsac_e_stance_times), FULL_ONLY(dsac_e_stance_contact),
       FULL_ONLY(dsac_e_stance_mass), dsac_e_stance_pre,
-      { 2, 3 } }
+      { 5, 8, 11, 15 },
+      dsac_e_stance_enabled },
+    { 7, 8, 5, 1, 6, 2, 2, 3,
+      dsac_e_stance_slip_pos_f, dsac_e_stance_slip_pos_fg, FULL_ONLY(dsac_e_stance_slip_pos_jac), dsac_e_stance_slip_pos_guards,
+      FULL_ONLY(dsac_e_stance_slip_pos_times), FULL_ONLY(dsac_e_stance_slip_pos_contact),
+      FULL_ONLY(dsac_e_stance_slip_pos_mass), dsac_e_stance_slip_pos_pre,
+      { 7, 10, 16, 17, 18 },
+      dsac_e_stance_slip_pos_enabled },
+    { 7, 8, 5, 1, 6, 2, 2, 3,
+      dsac_e_stance_slip_neg_f, dsac_e_stance_slip_neg_fg, FULL_ONLY(dsac_e_stance_slip_neg_jac), dsac_e_stance_slip_neg_guards,
+      FULL_ONLY(dsac_e_stance_slip_neg_times), FULL_ONLY(dsac_e_stance_slip_neg_contact),
+      FULL_ONLY(dsac_e_stance_slip_neg_mass), dsac_e_stance_slip_neg_pre,
+      { 6, 9, 12, 13, 14 },
+      dsac_e_stance_slip_neg_enabled }
 };
 
 typedef struct {
@@ -281,10 +296,40 @@ static const guard_info GUARDS[DSAC_N_GUARDS] = {
       FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 0 },  /* fall_back */
     { 0, 1, 1, 1, -1, -1, 0,
       FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 1 },  /* impact */
+    { 0, 2, 1, -1, 4, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_pulls_jac), NULL, NULL, 2 },  /* impact_pulls */
+    { 0, 3, 1, 3, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_neg_jac), dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 1 },  /* impact_slip_neg */
+    { 0, 4, 1, 2, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_pos_jac), dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 1 },  /* impact_slip_pos */
     { 1, 0, 1, 1, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 2 },  /* motor_phase */
-    { 1, 1, 1, 0, -1, 4, 0,
-      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 3 }  /* release */
+      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 5 },  /* motor_phase */
+    { 3, 0, 1, 3, -1, -1, 1,
+      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_neg_jac), dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 5 },  /* motor_phase_stance_slip_neg */
+    { 2, 0, 1, 2, -1, -1, 1,
+      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_pos_jac), dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 5 },  /* motor_phase_stance_slip_pos */
+    { 1, 1, 1, 0, -1, 5, 0,
+      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 8 },  /* release */
+    { 3, 1, 1, 0, -1, 5, 0,
+      FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 8 },  /* release_stance_slip_neg */
+    { 2, 1, 1, 0, -1, 5, 0,
+      FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 8 },  /* release_stance_slip_pos */
+    { 1, 2, 1, 3, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 11 },  /* stance_slip_neg_begins */
+    { 3, 2, 1, 2, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 12 },  /* stance_slip_neg_reverses */
+    { 3, 3, 1, 1, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 13 },  /* stance_slip_neg_sticks */
+    { 3, 4, 1, -1, 6, -1, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 14 },  /* stance_slip_neg_stops_inconsistently */
+    { 1, 3, 1, 2, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 15 },  /* stance_slip_pos_begins */
+    { 2, 2, -1, 3, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 16 },  /* stance_slip_pos_reverses */
+    { 2, 3, -1, 1, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 17 },  /* stance_slip_pos_sticks */
+    { 2, 4, -1, -1, 6, -1, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 18 }  /* stance_slip_pos_stops_inconsistently */
 };
 
 #ifndef DSAC_RT_ONLY
@@ -294,8 +339,9 @@ typedef struct {
 } section_info;
 
 static const section_info SECTIONS[DSAC_N_SECTIONS] = {
-    { 3, 0, 3, 2, dsac_e_section_release_to, dsac_e_section_release_from },
-    { 2, 1, 2, -1, dsac_e_section_phase_to, dsac_e_section_phase_from }
+    { 8, 0, 3, 2, dsac_e_section_release_to, dsac_e_section_release_from },
+    { 8, 0, 4, 3, dsac_e_section_release_sliding_to, dsac_e_section_release_sliding_from },
+    { 5, 1, 2, -1, dsac_e_section_phase_to, dsac_e_section_phase_from }
 };
 #endif
 
@@ -304,7 +350,9 @@ const char* const dsac_outcome_names[DSAC_N_OUTCOMES] = {
     "never_reached_wall",
     "never_released",
     "fell_back_to_takeoff_wall",
+    "impact_impulse_pulls",
     "zero_length_stance",
+    "no_consistent_contact_mode",
     "left_friction_cone",
     "integration_failed",
     "mass_matrix_not_positive_definite",
@@ -325,7 +373,8 @@ const char* const dsac_param_names[DSAC_NP] = {
     "d_wall",
     "g",
     "omega",
-    "A"
+    "A",
+    "mu_wall"
 };
 const casadi_real dsac_param_defaults[DSAC_NP] = {
     0.3,
@@ -338,25 +387,44 @@ const casadi_real dsac_param_defaults[DSAC_NP] = {
     0.045,
     0.9807,
     15.0,
-    0.8
+    0.8,
+    INFINITY
 };
 const char* const dsac_phase_names[DSAC_N_PHASES] = {
     "flight",
-    "stance"
+    "stance",
+    "stance_slip_pos",
+    "stance_slip_neg"
 };
-const int dsac_phase_nx[DSAC_N_PHASES] = { 7, 7 };
+const int dsac_phase_nx[DSAC_N_PHASES] = { 7, 7, 7, 7 };
 const char* const dsac_guard_names[DSAC_N_GUARDS] = {
     "fall_back",
     "impact",
+    "impact_pulls",
+    "impact_slip_neg",
+    "impact_slip_pos",
     "motor_phase",
-    "release"
+    "motor_phase_stance_slip_neg",
+    "motor_phase_stance_slip_pos",
+    "release",
+    "release_stance_slip_neg",
+    "release_stance_slip_pos",
+    "stance_slip_neg_begins",
+    "stance_slip_neg_reverses",
+    "stance_slip_neg_sticks",
+    "stance_slip_neg_stops_inconsistently",
+    "stance_slip_pos_begins",
+    "stance_slip_pos_reverses",
+    "stance_slip_pos_sticks",
+    "stance_slip_pos_stops_inconsistently"
 };
 const char* const dsac_section_names[DSAC_N_SECTIONS] = {
     "release",
+    "release_sliding",
     "phase"
 };
-const int dsac_section_ns[DSAC_N_SECTIONS] = { 3, 2 };
-const int dsac_section_phase[DSAC_N_SECTIONS] = { 0, 1 };
+const int dsac_section_ns[DSAC_N_SECTIONS] = { 3, 4, 2 };
+const int dsac_section_phase[DSAC_N_SECTIONS] = { 0, 0, 1 };
 
 static const casadi_real PERIOD = 6.283185307179586;
 #ifndef DSAC_RT_ONLY
@@ -554,6 +622,32 @@ static casadi_real locate(dsac_workspace* ws, const phase_info* ph, const casadi
     return c;
 }
 
+/* whether local guard li may fire at theta of the step on the dense output (all its enabling
+ * conditions > 0, as planner.sim.hybrid checks them at the located crossing) */
+static int enabled_at(dsac_workspace* ws, const phase_info* ph, const casadi_real* y, const casadi_real* p,
+                      int li, casadi_real theta) {
+    if (ph->enabled == NULL) return 1;
+    dense_eval(ws, ph->nxa, y, theta, ws->ytmp);
+    call1(ws, ph->enabled, ws->ytmp, p, ws->gtmp, NULL);
+    return ws->gtmp[li] > 0;
+}
+
+#ifndef DSAC_RT_ONLY
+/* whether a step with crossings has one of a guard that may fire there (the full engine's
+ * adaptive steps; the real-time stepper checks each located crossing) */
+static int enabled_crossing(dsac_workspace* ws, const phase_info* ph, const casadi_real* p, const int* active,
+                            casadi_real h) {
+    int i;
+    if (ph->enabled == NULL) return 1;
+    dense_prepare(ws, ph, ws->y, ws->ynew, h);
+    for (i = 0; i < ph->ng; i++)
+        if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)
+            && enabled_at(ws, ph, ws->y, p, i, locate(ws, ph, ws->y, p, i, ws->g[i], ws->gnew[i], 60)))
+            return 1;
+    return 0;
+}
+#endif
+
 #ifndef DSAC_RT_ONLY
 /* worst |lambda_t| - mu max(-lambda_n, 0) over the contacts (the wall pushes with -lambda) */
 static casadi_real friction_violation(dsac_workspace* ws, const phase_info* ph, const casadi_real* x,
@@ -661,6 +755,19 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
             return r;
         }
     }
+    for (i = 0; i < ph->ng; i++) {
+        const guard_info* G = &GUARDS[ph->guard_ids[i]];
+        if (active[i] && G->at_entry == AT_ENTRY_FIRE && G->direction * ws->g[i] >= 0) {
+            if (ph->enabled != NULL) {
+                call1(ws, ph->enabled, ws->y, p, ws->gtmp, NULL);
+                if (!(ws->gtmp[i] > 0)) continue;
+            }
+            r.guard = i;
+            r.immediate = 1;
+            rhs(ws, ph, ws->y, ws->k[12]);
+            return r;
+        }
+    }
     if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->y, p, opt->friction) > 0) {
         r.outcome = DSAC_LEFT_FRICTION_CONE;
         rhs(ws, ph, ws->y, ws->k[12]);
@@ -709,6 +816,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
         }
         for (i = 0; i < ph->ng; i++)
             if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = i;
+        if (hit >= 0 && !enabled_crossing(ws, ph, p, active, h)) hit = -1;
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
             fric = 1;
         if (hit >= 0 || fric) {
@@ -717,6 +825,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
             for (i = 0; i < ph->ng; i++) {
                 if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) {
                     casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], ws->gnew[i], 60);
+                    if (!enabled_at(ws, ph, ws->y, p, i, th)) continue;
                     if (best < 0 || th < best) {
                         best = th;
                         which = i;
@@ -1172,6 +1281,26 @@ static int rt_enter(dsac_rt_state* st, dsac_workspace* ws, const dsac_options* o
                 return st->outcome = G->at_entry;
             }
         }
+        for (i = 0; i < ph->ng && fired < 0; i++) {
+            const guard_info* G = &GUARDS[ph->guard_ids[i]];
+            if (G->at_entry == AT_ENTRY_FIRE && G->direction * ws->g[i] >= 0) {
+                if (ph->enabled != NULL) {
+                    call1(ws, ph->enabled, ws->y, st->p, ws->gtmp, NULL);
+                    if (!(ws->gtmp[i] > 0)) continue;
+                }
+                fired = ph->guard_ids[i];
+            }
+        }
+        if (fired >= 0) {
+            const guard_info* G = &GUARDS[fired];
+            call1(ws, G->reset, ws->y, st->p, ws->ynew, NULL);
+            for (i = 0; i < DSAC_NXA_MAX; i++) ws->y[i] = i < PHASES[G->next].nx ? ws->ynew[i] : 0;
+            st->last_guard = fired;
+            st->n_events++;
+            st->disarm = -1;
+            st->phase = G->next;
+            continue;
+        }
         rhs(ws, ph, ws->y, ws->k[0]);
         if (!all_finite(ws->k[0], ph->nxa)) return st->outcome = DSAC_INVALID_INPUT;
         (void)fired;
@@ -1212,6 +1341,7 @@ int dsac_rt_advance(dsac_rt_state* st, dsac_workspace* ws, casadi_real dt, int s
                     casadi_real th;
                     if (which < 0) dense_prepare(ws, ph, ws->y, ws->ynew, left);
                     th = locate(ws, ph, ws->y, st->p, i, ws->g[i], ws->gnew[i], 40);
+                    if (!enabled_at(ws, ph, ws->y, st->p, i, th)) continue;
                     if (which < 0 || th < best) {
                         best = th;
                         which = i;

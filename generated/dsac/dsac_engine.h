@@ -45,29 +45,29 @@ extern "C" {
 #endif
 
 #define DSAC_ENGINE_VERSION 3
-#define DSAC_NP 11
+#define DSAC_NP 12
 /* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
-#define DSAC_NPC_MAX 34
+#define DSAC_NPC_MAX 36
 #define DSAC_NX_MAX 7
 #define DSAC_NXA_MAX 8
-#define DSAC_NG_MAX 2
-#define DSAC_NS_MAX 3
-#define DSAC_N_PHASES 2
-#define DSAC_N_GUARDS 4
-#define DSAC_N_SECTIONS 2
-#define DSAC_N_OUTCOMES 13
+#define DSAC_NG_MAX 5
+#define DSAC_NS_MAX 4
+#define DSAC_N_PHASES 4
+#define DSAC_N_GUARDS 19
+#define DSAC_N_SECTIONS 3
+#define DSAC_N_OUTCOMES 15
 /* CasADi call buffers: the largest of the functions a build calls */
 #ifdef DSAC_RT_ONLY
 #define DSAC_SZ_ARG 2
 #define DSAC_SZ_RES 2
 #define DSAC_SZ_IW 1
-#define DSAC_SZ_W 31
+#define DSAC_SZ_W 44
 #define DSAC_N_STAGE_STATES 1      /* the stage states are kept for the variational equations only */
 #else
 #define DSAC_SZ_ARG 2
 #define DSAC_SZ_RES 2
 #define DSAC_SZ_IW 1
-#define DSAC_SZ_W 72
+#define DSAC_SZ_W 140
 #define DSAC_N_STAGE_STATES 12
 #endif
 /* events kept in the workspace's log per call (later ones are counted, not kept) */
@@ -87,17 +87,35 @@ extern "C" {
 #define DSAC_P_g 8
 #define DSAC_P_omega 9
 #define DSAC_P_A 10
+#define DSAC_P_mu_wall 11
 
 enum dsac_phase {
     DSAC_PHASE_FLIGHT = 0,  /* state: x, y, theta, x_dot, y_dot, theta_dot, tau (+ motor work) */
-    DSAC_PHASE_STANCE = 1  /* state: x, y, theta, x_dot, y_dot, theta_dot, tau (+ motor work) */
+    DSAC_PHASE_STANCE = 1,  /* state: x, y, theta, x_dot, y_dot, theta_dot, tau (+ motor work) */
+    DSAC_PHASE_STANCE_SLIP_POS = 2,  /* state: x, y, theta, x_dot, y_dot, theta_dot, tau (+ motor work) */
+    DSAC_PHASE_STANCE_SLIP_NEG = 3  /* state: x, y, theta, x_dot, y_dot, theta_dot, tau (+ motor work) */
 };
 
 enum dsac_guard {
     DSAC_GUARD_FALL_BACK = 0,
     DSAC_GUARD_IMPACT = 1,
-    DSAC_GUARD_MOTOR_PHASE = 2,
-    DSAC_GUARD_RELEASE = 3
+    DSAC_GUARD_IMPACT_PULLS = 2,
+    DSAC_GUARD_IMPACT_SLIP_NEG = 3,
+    DSAC_GUARD_IMPACT_SLIP_POS = 4,
+    DSAC_GUARD_MOTOR_PHASE = 5,
+    DSAC_GUARD_MOTOR_PHASE_STANCE_SLIP_NEG = 6,
+    DSAC_GUARD_MOTOR_PHASE_STANCE_SLIP_POS = 7,
+    DSAC_GUARD_RELEASE = 8,
+    DSAC_GUARD_RELEASE_STANCE_SLIP_NEG = 9,
+    DSAC_GUARD_RELEASE_STANCE_SLIP_POS = 10,
+    DSAC_GUARD_STANCE_SLIP_NEG_BEGINS = 11,
+    DSAC_GUARD_STANCE_SLIP_NEG_REVERSES = 12,
+    DSAC_GUARD_STANCE_SLIP_NEG_STICKS = 13,
+    DSAC_GUARD_STANCE_SLIP_NEG_STOPS_INCONSISTENTLY = 14,
+    DSAC_GUARD_STANCE_SLIP_POS_BEGINS = 15,
+    DSAC_GUARD_STANCE_SLIP_POS_REVERSES = 16,
+    DSAC_GUARD_STANCE_SLIP_POS_STICKS = 17,
+    DSAC_GUARD_STANCE_SLIP_POS_STOPS_INCONSISTENTLY = 18
 };
 
 /* outcomes: the same names as climb.planner (Trajectory.outcome) */
@@ -106,20 +124,23 @@ enum dsac_outcome {
     DSAC_NEVER_REACHED_WALL = 1,
     DSAC_NEVER_RELEASED = 2,
     DSAC_FELL_BACK_TO_TAKEOFF_WALL = 3,
-    DSAC_ZERO_LENGTH_STANCE = 4,
-    DSAC_LEFT_FRICTION_CONE = 5,
-    DSAC_INTEGRATION_FAILED = 6,
-    DSAC_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 7,
-    DSAC_STEP_LIMIT_REACHED = 8,
-    DSAC_SECTION_NOT_REACHED = 9,
-    DSAC_TOO_MANY_EVENTS = 10,
-    DSAC_INVALID_INPUT = 11,
-    DSAC_GRAZING_EVENT = 12
+    DSAC_IMPACT_IMPULSE_PULLS = 4,
+    DSAC_ZERO_LENGTH_STANCE = 5,
+    DSAC_NO_CONSISTENT_CONTACT_MODE = 6,
+    DSAC_LEFT_FRICTION_CONE = 7,
+    DSAC_INTEGRATION_FAILED = 8,
+    DSAC_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 9,
+    DSAC_STEP_LIMIT_REACHED = 10,
+    DSAC_SECTION_NOT_REACHED = 11,
+    DSAC_TOO_MANY_EVENTS = 12,
+    DSAC_INVALID_INPUT = 13,
+    DSAC_GRAZING_EVENT = 14
 };
 
 enum dsac_section {
     DSAC_SECTION_RELEASE = 0,  /* theta, theta_dot, tau */
-    DSAC_SECTION_PHASE = 1  /* theta, theta_dot */
+    DSAC_SECTION_RELEASE_SLIDING = 1,  /* theta, theta_dot, y_dot, tau */
+    DSAC_SECTION_PHASE = 2  /* theta, theta_dot */
 };
 
 typedef struct {

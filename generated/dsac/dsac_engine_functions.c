@@ -72,13 +72,75 @@ extern "C" {
 #define casadi_f26 CASADI_PREFIX(f26)
 #define casadi_f27 CASADI_PREFIX(f27)
 #define casadi_f28 CASADI_PREFIX(f28)
+#define casadi_f29 CASADI_PREFIX(f29)
 #define casadi_f3 CASADI_PREFIX(f3)
+#define casadi_f30 CASADI_PREFIX(f30)
+#define casadi_f31 CASADI_PREFIX(f31)
+#define casadi_f32 CASADI_PREFIX(f32)
+#define casadi_f33 CASADI_PREFIX(f33)
+#define casadi_f34 CASADI_PREFIX(f34)
+#define casadi_f35 CASADI_PREFIX(f35)
+#define casadi_f36 CASADI_PREFIX(f36)
+#define casadi_f37 CASADI_PREFIX(f37)
+#define casadi_f38 CASADI_PREFIX(f38)
+#define casadi_f39 CASADI_PREFIX(f39)
 #define casadi_f4 CASADI_PREFIX(f4)
+#define casadi_f40 CASADI_PREFIX(f40)
+#define casadi_f41 CASADI_PREFIX(f41)
+#define casadi_f42 CASADI_PREFIX(f42)
+#define casadi_f43 CASADI_PREFIX(f43)
+#define casadi_f44 CASADI_PREFIX(f44)
+#define casadi_f45 CASADI_PREFIX(f45)
+#define casadi_f46 CASADI_PREFIX(f46)
+#define casadi_f47 CASADI_PREFIX(f47)
+#define casadi_f48 CASADI_PREFIX(f48)
+#define casadi_f49 CASADI_PREFIX(f49)
 #define casadi_f5 CASADI_PREFIX(f5)
+#define casadi_f50 CASADI_PREFIX(f50)
+#define casadi_f51 CASADI_PREFIX(f51)
+#define casadi_f52 CASADI_PREFIX(f52)
+#define casadi_f53 CASADI_PREFIX(f53)
+#define casadi_f54 CASADI_PREFIX(f54)
+#define casadi_f55 CASADI_PREFIX(f55)
+#define casadi_f56 CASADI_PREFIX(f56)
+#define casadi_f57 CASADI_PREFIX(f57)
+#define casadi_f58 CASADI_PREFIX(f58)
+#define casadi_f59 CASADI_PREFIX(f59)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f60 CASADI_PREFIX(f60)
+#define casadi_f61 CASADI_PREFIX(f61)
+#define casadi_f62 CASADI_PREFIX(f62)
+#define casadi_f63 CASADI_PREFIX(f63)
+#define casadi_f64 CASADI_PREFIX(f64)
+#define casadi_f65 CASADI_PREFIX(f65)
+#define casadi_f66 CASADI_PREFIX(f66)
+#define casadi_f67 CASADI_PREFIX(f67)
+#define casadi_f68 CASADI_PREFIX(f68)
+#define casadi_f69 CASADI_PREFIX(f69)
 #define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f70 CASADI_PREFIX(f70)
+#define casadi_f71 CASADI_PREFIX(f71)
+#define casadi_f72 CASADI_PREFIX(f72)
+#define casadi_f73 CASADI_PREFIX(f73)
+#define casadi_f74 CASADI_PREFIX(f74)
+#define casadi_f75 CASADI_PREFIX(f75)
+#define casadi_f76 CASADI_PREFIX(f76)
+#define casadi_f77 CASADI_PREFIX(f77)
+#define casadi_f78 CASADI_PREFIX(f78)
+#define casadi_f79 CASADI_PREFIX(f79)
 #define casadi_f8 CASADI_PREFIX(f8)
+#define casadi_f80 CASADI_PREFIX(f80)
+#define casadi_f81 CASADI_PREFIX(f81)
+#define casadi_f82 CASADI_PREFIX(f82)
+#define casadi_f83 CASADI_PREFIX(f83)
+#define casadi_f84 CASADI_PREFIX(f84)
+#define casadi_f85 CASADI_PREFIX(f85)
+#define casadi_f86 CASADI_PREFIX(f86)
+#define casadi_f87 CASADI_PREFIX(f87)
+#define casadi_f88 CASADI_PREFIX(f88)
+#define casadi_f89 CASADI_PREFIX(f89)
 #define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
@@ -87,7 +149,13 @@ extern "C" {
 #define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s15 CASADI_PREFIX(s15)
+#define casadi_s16 CASADI_PREFIX(s16)
+#define casadi_s17 CASADI_PREFIX(s17)
+#define casadi_s18 CASADI_PREFIX(s18)
+#define casadi_s19 CASADI_PREFIX(s19)
 #define casadi_s2 CASADI_PREFIX(s2)
+#define casadi_s20 CASADI_PREFIX(s20)
+#define casadi_s21 CASADI_PREFIX(s21)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
@@ -114,24 +182,39 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {11, 1, 1};
+casadi_real casadi_fmin(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x<y ? x : y;
+#else
+  return CLIMB_F(fmin)(x, y);
+#endif
+}
+
+static const casadi_int casadi_s0[3] = {12, 1, 1};
 static const casadi_int casadi_s1[3] = {23, 1, 1};
 static const casadi_int casadi_s2[3] = {8, 1, 1};
-static const casadi_int casadi_s3[3] = {34, 1, 1};
+static const casadi_int casadi_s3[3] = {35, 1, 1};
 static const casadi_int casadi_s4[3] = {7, 1, 1};
 static const casadi_int casadi_s5[3] = {7, 7, 1};
 static const casadi_int casadi_s6[3] = {3, 3, 1};
-static const casadi_int casadi_s7[3] = {2, 1, 1};
-static const casadi_int casadi_s8[3] = {19, 1, 1};
-static const casadi_int casadi_s9[3] = {30, 1, 1};
-static const casadi_int casadi_s10[3] = {1, 7, 1};
-static const casadi_int casadi_s11[3] = {3, 1, 1};
-static const casadi_int casadi_s12[3] = {7, 3, 1};
-static const casadi_int casadi_s13[3] = {3, 7, 1};
-static const casadi_int casadi_s14[3] = {7, 2, 1};
-static const casadi_int casadi_s15[3] = {2, 7, 1};
+static const casadi_int casadi_s7[3] = {5, 1, 1};
+static const casadi_int casadi_s8[3] = {2, 1, 1};
+static const casadi_int casadi_s9[3] = {21, 1, 1};
+static const casadi_int casadi_s10[3] = {33, 1, 1};
+static const casadi_int casadi_s11[3] = {4, 1, 1};
+static const casadi_int casadi_s12[3] = {24, 1, 1};
+static const casadi_int casadi_s13[3] = {36, 1, 1};
+static const casadi_int casadi_s14[3] = {1, 7, 1};
+static const casadi_int casadi_s15[3] = {3, 1, 1};
+static const casadi_int casadi_s16[3] = {7, 3, 1};
+static const casadi_int casadi_s17[3] = {3, 7, 1};
+static const casadi_int casadi_s18[3] = {7, 4, 1};
+static const casadi_int casadi_s19[3] = {4, 7, 1};
+static const casadi_int casadi_s20[3] = {7, 2, 1};
+static const casadi_int casadi_s21[3] = {2, 7, 1};
 
-/* dsac_e_flight_pre:(p[11])->(c[23]) */
+/* dsac_e_flight_pre:(p[12])->(c[23]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -321,7 +404,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_pre_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_flight_f:(x[8],pc[34])->(xdot[8]) */
+/* dsac_e_flight_f:(x[8],pc[35])->(xdot[8]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -335,11 +418,11 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][11];
+  a01=arg[1][12];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][12];
+  a05=arg[1][13];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -352,13 +435,13 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][13];
+  a11=arg[1][14];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][14];
+  a12=arg[1][15];
   a13=(a04*a12);
-  a14=arg[1][16];
-  a15=arg[1][17];
+  a14=arg[1][17];
+  a15=arg[1][18];
   a15=(a15*a09);
   a14=(a14+a15);
   a14=(a12*a14);
@@ -377,31 +460,31 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a04*a19);
   a18=(a18-a20);
   a13=(a13/a18);
-  a20=arg[1][18];
+  a20=arg[1][19];
   a20=(a20*a02);
-  a21=arg[1][19];
+  a21=arg[1][20];
   a21=(a21*a08);
   a20=(a20-a21);
-  a22=arg[1][20];
+  a22=arg[1][21];
   a22=(a22*a16);
   a20=(a20-a22);
-  a23=arg[1][21];
+  a23=arg[1][22];
   a23=(a23*a02);
   a20=(a20+a23);
-  a23=arg[1][22];
+  a23=arg[1][23];
   a23=(a23*a08);
   a20=(a20-a23);
-  a24=arg[1][23];
+  a24=arg[1][24];
   a24=(a24*a08);
   a24=(a24*a09);
   a20=(a20+a24);
-  a24=arg[1][24];
+  a24=arg[1][25];
   a24=(a24*a06);
   a07=CLIMB_F(cos)(a07);
   a25=casadi_sq(a07);
   a24=(a24*a25);
   a20=(a20+a24);
-  a24=arg[1][25];
+  a24=arg[1][26];
   a24=(a24*a00);
   a24=(a24*a06);
   a24=(a24*a07);
@@ -417,15 +500,15 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a24);
   a02=(a11*a02);
   a27=(a27-a02);
-  a02=arg[1][26];
+  a02=arg[1][27];
   a02=(a02*a08);
   a08=(a02*a10);
   a27=(a27+a08);
-  a08=arg[1][27];
+  a08=arg[1][28];
   a28=(a08*a16);
   a28=(a28*a25);
   a27=(a27+a28);
-  a28=arg[1][28];
+  a28=arg[1][29];
   a28=(a28*a00);
   a28=(a28*a16);
   a28=(a28*a07);
@@ -433,7 +516,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17*a27);
   a28=(a04*a15);
   a28=(a28/a18);
-  a29=arg[1][29];
+  a29=arg[1][30];
   a01=(a01*a03);
   a29=(a29+a01);
   a26=(a26*a10);
@@ -445,7 +528,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08*a25);
   a08=(a08*a10);
   a29=(a29-a08);
-  a08=arg[1][30];
+  a08=arg[1][31];
   a08=(a08*a00);
   a08=(a08*a07);
   a08=(a08*a10);
@@ -471,7 +554,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19*a27);
   a12=(a12*a29);
   a19=(a19+a12);
-  a12=arg[1][31];
+  a12=arg[1][32];
   a12=(a12/a18);
   a12=(a12*a20);
   a19=(a19-a12);
@@ -480,7 +563,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][6]=a12;
   a12=arg[1][6];
   a12=(a12*a19);
-  a20=arg[1][15];
+  a20=arg[1][16];
   a20=(a20*a19);
   a12=(a12+a20);
   a12=(a12-a21);
@@ -492,14 +575,14 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a16);
   a12=(a12-a05);
   a12=(a12-a23);
-  a23=arg[1][32];
+  a23=arg[1][33];
   a19=(a23*a19);
   a19=(a19*a09);
   a12=(a12-a19);
   a23=(a23*a24);
   a23=(a23*a06);
   a12=(a12-a23);
-  a23=arg[1][33];
+  a23=arg[1][34];
   a23=(a23*a07);
   a12=(a12*a23);
   if (res[0]!=0) res[0][7]=a12;
@@ -593,7 +676,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_f_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_e_flight_jac:(x[7],p[11])->(df_dx[7x7]) */
+/* dsac_e_flight_jac:(x[7],p[12])->(df_dx[7x7]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1177,7 +1260,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_jac_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_flight_mass:(x[7],p[11])->(M[3x3]) */
+/* dsac_e_flight_mass:(x[7],p[12])->(M[3x3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1336,7 +1419,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_mass_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_e_flight_guards:(x[7],p[11])->(g[2]) */
+/* dsac_e_flight_guards:(x[7],p[12])->(g[5]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1349,6 +1432,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][0]=a2;
   a1=(a1-a0);
   if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
   return 0;
 }
 
@@ -1439,7 +1525,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_flight_fg:(x[8],pc[34])->(xdot[8],g[2]) */
+/* dsac_e_flight_fg:(x[8],pc[35])->(xdot[8],g[5]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1453,11 +1539,11 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][11];
+  a01=arg[1][12];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][12];
+  a05=arg[1][13];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -1470,13 +1556,13 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][13];
+  a11=arg[1][14];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][14];
+  a12=arg[1][15];
   a13=(a04*a12);
-  a14=arg[1][16];
-  a15=arg[1][17];
+  a14=arg[1][17];
+  a15=arg[1][18];
   a15=(a15*a09);
   a14=(a14+a15);
   a14=(a12*a14);
@@ -1495,31 +1581,31 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a04*a19);
   a18=(a18-a20);
   a13=(a13/a18);
-  a20=arg[1][18];
+  a20=arg[1][19];
   a20=(a20*a02);
-  a21=arg[1][19];
+  a21=arg[1][20];
   a21=(a21*a08);
   a20=(a20-a21);
-  a22=arg[1][20];
+  a22=arg[1][21];
   a22=(a22*a16);
   a20=(a20-a22);
-  a23=arg[1][21];
+  a23=arg[1][22];
   a23=(a23*a02);
   a20=(a20+a23);
-  a23=arg[1][22];
+  a23=arg[1][23];
   a23=(a23*a08);
   a20=(a20-a23);
-  a24=arg[1][23];
+  a24=arg[1][24];
   a24=(a24*a08);
   a24=(a24*a09);
   a20=(a20+a24);
-  a24=arg[1][24];
+  a24=arg[1][25];
   a24=(a24*a06);
   a07=CLIMB_F(cos)(a07);
   a25=casadi_sq(a07);
   a24=(a24*a25);
   a20=(a20+a24);
-  a24=arg[1][25];
+  a24=arg[1][26];
   a24=(a24*a00);
   a24=(a24*a06);
   a24=(a24*a07);
@@ -1535,15 +1621,15 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a24);
   a02=(a11*a02);
   a27=(a27-a02);
-  a02=arg[1][26];
+  a02=arg[1][27];
   a02=(a02*a08);
   a08=(a02*a10);
   a27=(a27+a08);
-  a08=arg[1][27];
+  a08=arg[1][28];
   a28=(a08*a16);
   a28=(a28*a25);
   a27=(a27+a28);
-  a28=arg[1][28];
+  a28=arg[1][29];
   a28=(a28*a00);
   a28=(a28*a16);
   a28=(a28*a07);
@@ -1551,7 +1637,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17*a27);
   a28=(a04*a15);
   a28=(a28/a18);
-  a29=arg[1][29];
+  a29=arg[1][30];
   a01=(a01*a03);
   a29=(a29+a01);
   a26=(a26*a10);
@@ -1563,7 +1649,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08*a25);
   a08=(a08*a10);
   a29=(a29-a08);
-  a08=arg[1][30];
+  a08=arg[1][31];
   a08=(a08*a00);
   a08=(a08*a07);
   a08=(a08*a10);
@@ -1589,7 +1675,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19*a27);
   a12=(a12*a29);
   a19=(a19+a12);
-  a12=arg[1][31];
+  a12=arg[1][32];
   a12=(a12/a18);
   a12=(a12*a20);
   a19=(a19-a12);
@@ -1598,7 +1684,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][6]=a12;
   a12=arg[1][6];
   a12=(a12*a19);
-  a20=arg[1][15];
+  a20=arg[1][16];
   a20=(a20*a19);
   a12=(a12+a20);
   a12=(a12-a21);
@@ -1610,14 +1696,14 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a16);
   a12=(a12-a05);
   a12=(a12-a23);
-  a23=arg[1][32];
+  a23=arg[1][33];
   a19=(a23*a19);
   a19=(a19*a09);
   a12=(a12-a19);
   a23=(a23*a24);
   a23=(a23*a06);
   a12=(a12-a23);
-  a23=arg[1][33];
+  a23=arg[1][34];
   a23=(a23*a07);
   a12=(a12*a23);
   if (res[0]!=0) res[0][7]=a12;
@@ -1628,6 +1714,9 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[1]!=0) res[1][0]=a07;
   a23=(a23-a12);
   if (res[1]!=0) res[1][1]=a23;
+  if (res[1]!=0) res[1][2]=a23;
+  if (res[1]!=0) res[1][3]=a23;
+  if (res[1]!=0) res[1][4]=a23;
   return 0;
 }
 
@@ -1720,7 +1809,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_e_flight_times:(p[11])->(ts_tmax[2]) */
+/* dsac_e_flight_times:(p[12])->(ts_tmax[2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1799,7 +1888,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_times_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1820,13 +1909,195 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_times_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_stance_pre:(p[11])->(c[19]) */
+/* dsac_e_flight_enabled:(x[7],p[12])->(enabled[5]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[1][0];
+  a01=arg[1][1];
+  a02=(a00+a01);
+  a03=arg[0][3];
+  a04=(a02*a03);
+  a05=arg[1][3];
+  a06=(a05*a00);
+  a07=arg[0][2];
+  a08=CLIMB_F(cos)(a07);
+  a09=(a06*a08);
+  a10=arg[1][4];
+  a11=(a10*a01);
+  a12=arg[1][10];
+  a13=arg[0][6];
+  a13=CLIMB_F(sin)(a13);
+  a12=(a12*a13);
+  a13=CLIMB_F(cos)(a12);
+  a14=(a08*a13);
+  a07=CLIMB_F(sin)(a07);
+  a12=CLIMB_F(sin)(a12);
+  a15=(a07*a12);
+  a14=(a14-a15);
+  a14=(a11*a14);
+  a09=(a09-a14);
+  a14=arg[1][2];
+  a15=(a14*a01);
+  a16=(a15*a08);
+  a09=(a09+a16);
+  a16=arg[0][5];
+  a17=(a09*a16);
+  a04=(a04+a17);
+  a03=(a09*a03);
+  a06=(a06*a07);
+  a17=(a07*a13);
+  a08=(a08*a12);
+  a17=(a17+a08);
+  a11=(a11*a17);
+  a06=(a06-a11);
+  a15=(a15*a07);
+  a06=(a06+a15);
+  a15=arg[0][4];
+  a07=(a06*a15);
+  a03=(a03+a07);
+  a07=arg[1][5];
+  a11=arg[1][6];
+  a07=(a07+a11);
+  a05=casadi_sq(a05);
+  a05=(a05*a00);
+  a07=(a07+a05);
+  a05=casadi_sq(a10);
+  a05=(a05*a01);
+  a07=(a07+a05);
+  a05=casadi_sq(a14);
+  a05=(a05*a01);
+  a07=(a07+a05);
+  a05=-CLIMB_R(2.);
+  a05=(a05*a10);
+  a05=(a05*a14);
+  a05=(a05*a01);
+  a05=(a05*a13);
+  a07=(a07+a05);
+  a05=(a07*a16);
+  a03=(a03+a05);
+  a03=(a03/a07);
+  a09=(a09*a03);
+  a04=(a04-a09);
+  a02=(a02*a15);
+  a16=(a06*a16);
+  a02=(a02+a16);
+  a06=(a06*a03);
+  a02=(a02-a06);
+  a06=arg[1][11];
+  a02=(a02/a06);
+  a06=(a04-a02);
+  a03=(a04+a02);
+  a06=casadi_fmin(a06,a03);
+  if (res[0]!=0) res[0][1]=a06;
+  a06=(-a04);
+  if (res[0]!=0) res[0][2]=a06;
+  a03=(-a03);
+  if (res[0]!=0) res[0][3]=a03;
+  a02=(a02-a04);
+  if (res[0]!=0) res[0][4]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "enabled";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_pre:(p[12])->(c[21]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
   a00=arg[0][3];
   a01=arg[0][8];
   a02=(a00*a01);
@@ -1846,74 +2117,83 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08*a09);
   if (res[0]!=0) res[0][2]=a08;
   a08=arg[0][2];
-  a01=(a01*a08);
-  a01=(a01*a09);
-  if (res[0]!=0) res[0][3]=a01;
-  a01=casadi_sq(a05);
-  a10=(a02*a01);
+  a10=(a01*a08);
   a10=(a10*a09);
-  a10=(a10*a07);
-  if (res[0]!=0) res[0][4]=a10;
-  a10=(a02*a05);
-  a11=(a10*a08);
+  if (res[0]!=0) res[0][3]=a10;
+  a10=casadi_sq(a05);
+  a11=(a02*a10);
   a11=(a11*a09);
   a11=(a11*a07);
-  if (res[0]!=0) res[0][5]=a11;
-  a11=casadi_sq(a02);
-  a11=(a11*a05);
+  if (res[0]!=0) res[0][4]=a11;
+  a11=(a02*a05);
   a12=(a11*a08);
   a12=(a12*a09);
   a12=(a12*a07);
-  if (res[0]!=0) res[0][6]=a12;
-  a12=CLIMB_R(2.);
-  a12=(a12*a02);
+  if (res[0]!=0) res[0][5]=a12;
+  a12=casadi_sq(a02);
   a12=(a12*a05);
   a13=(a12*a08);
   a13=(a13*a09);
-  a13=(a13*a06);
-  if (res[0]!=0) res[0][7]=a13;
-  a01=(a01*a09);
-  if (res[0]!=0) res[0][8]=a01;
-  a13=arg[0][5];
-  a13=(a13+a04);
+  a13=(a13*a07);
+  if (res[0]!=0) res[0][6]=a13;
+  a13=CLIMB_R(2.);
+  a13=(a13*a02);
+  a13=(a13*a05);
+  a14=(a13*a08);
+  a14=(a14*a09);
+  a14=(a14*a06);
+  if (res[0]!=0) res[0][7]=a14;
+  a10=(a10*a09);
+  if (res[0]!=0) res[0][8]=a10;
+  a14=arg[0][5];
+  a14=(a14+a04);
   a04=casadi_sq(a00);
   a04=(a04*a03);
-  a13=(a13+a04);
-  a13=(a13+a01);
-  a01=casadi_sq(a08);
-  a01=(a01*a09);
-  a13=(a13+a01);
-  if (res[0]!=0) res[0][9]=a13;
-  a13=-CLIMB_R(2.);
-  a13=(a13*a05);
-  a13=(a13*a08);
-  a13=(a13*a09);
-  if (res[0]!=0) res[0][10]=a13;
-  a13=(a05*a08);
-  a13=(a13*a09);
-  if (res[0]!=0) res[0][11]=a13;
-  a02=(a02*a06);
-  if (res[0]!=0) res[0][12]=a02;
+  a14=(a14+a04);
+  a14=(a14+a10);
+  a10=casadi_sq(a08);
+  a10=(a10*a09);
+  a14=(a14+a10);
+  if (res[0]!=0) res[0][9]=a14;
+  a14=-CLIMB_R(2.);
+  a10=(a14*a05);
+  a10=(a10*a08);
+  a10=(a10*a09);
+  if (res[0]!=0) res[0][10]=a10;
+  a10=(a05*a08);
+  a10=(a10*a09);
+  if (res[0]!=0) res[0][11]=a10;
+  a10=(a02*a06);
+  if (res[0]!=0) res[0][12]=a10;
   a00=(a00*a03);
   if (res[0]!=0) res[0][13]=a00;
-  a05=(a05*a09);
-  if (res[0]!=0) res[0][14]=a05;
+  a00=(a05*a09);
+  if (res[0]!=0) res[0][14]=a00;
   a08=(a08*a09);
   if (res[0]!=0) res[0][15]=a08;
-  a10=(a10*a09);
-  a10=(a10*a07);
-  if (res[0]!=0) res[0][16]=a10;
   a11=(a11*a09);
   a11=(a11*a07);
-  if (res[0]!=0) res[0][17]=a11;
+  if (res[0]!=0) res[0][16]=a11;
   a12=(a12*a09);
-  a12=(a12*a06);
-  if (res[0]!=0) res[0][18]=a12;
+  a12=(a12*a07);
+  if (res[0]!=0) res[0][17]=a12;
+  a13=(a13*a09);
+  a13=(a13*a06);
+  if (res[0]!=0) res[0][18]=a13;
+  a03=(a01*a03);
+  a01=(a01*a09);
+  a03=(a03+a01);
+  if (res[0]!=0) res[0][19]=a03;
+  a14=(a14*a02);
+  a14=(a14*a05);
+  a14=(a14*a09);
+  a14=(a14*a06);
+  if (res[0]!=0) res[0][20]=a14;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_pre_alloc_mem(void) {
@@ -1976,7 +2256,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_pre_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_pre_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -1997,8 +2277,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_pre_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_stance_f:(x[8],pc[30])->(xdot[8]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_stance_f:(x[8],pc[33])->(xdot[8]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2012,16 +2292,16 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=CLIMB_R(0.);
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
-  a01=arg[1][11];
+  a01=arg[1][12];
   a02=arg[0][2];
   a03=CLIMB_F(sin)(a02);
   a01=(a01*a03);
-  a04=arg[1][12];
+  a04=arg[1][13];
   a05=arg[0][6];
   a06=CLIMB_F(sin)(a05);
   a04=(a04*a06);
   a01=(a01-a04);
-  a07=arg[1][13];
+  a07=arg[1][14];
   a08=arg[1][10];
   a08=(a08*a06);
   a09=CLIMB_F(cos)(a08);
@@ -2032,29 +2312,29 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10+a02);
   a07=(a07*a10);
   a01=(a01-a07);
-  a10=arg[1][14];
+  a10=arg[1][15];
   a10=(a10*a03);
   a01=(a01+a10);
-  a10=arg[1][15];
+  a10=arg[1][16];
   a10=(a10*a06);
   a01=(a01-a10);
-  a03=arg[1][16];
+  a03=arg[1][17];
   a03=(a03*a06);
   a03=(a03*a09);
   a01=(a01+a03);
-  a03=arg[1][17];
+  a03=arg[1][18];
   a03=(a03*a08);
   a05=CLIMB_F(cos)(a05);
   a06=casadi_sq(a05);
   a03=(a03*a06);
   a01=(a01+a03);
-  a03=arg[1][18];
+  a03=arg[1][19];
   a03=(a03*a00);
   a03=(a03*a08);
   a03=(a03*a05);
   a01=(a01+a03);
-  a03=arg[1][20];
-  a06=arg[1][21];
+  a03=arg[1][21];
+  a06=arg[1][22];
   a06=(a06*a09);
   a03=(a03+a06);
   a01=(a01/a03);
@@ -2062,12 +2342,12 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][5]=a03;
   a03=arg[1][9];
   if (res[0]!=0) res[0][6]=a03;
-  a03=arg[1][22];
+  a03=arg[1][23];
   a06=(a03*a01);
   a06=(a06*a09);
   a09=arg[1][6];
   a09=(a09*a01);
-  a02=arg[1][19];
+  a02=arg[1][20];
   a02=(a02*a01);
   a09=(a09+a02);
   a09=(a09+a04);
@@ -2078,7 +2358,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03*a00);
   a03=(a03*a08);
   a06=(a06-a03);
-  a03=arg[1][23];
+  a03=arg[1][24];
   a03=(a03*a05);
   a06=(a06*a03);
   if (res[0]!=0) res[0][7]=a06;
@@ -2086,7 +2366,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_f_alloc_mem(void) {
@@ -2144,7 +2424,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_stance_f_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_f_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
-    case 1: return casadi_s9;
+    case 1: return casadi_s10;
     default: return 0;
   }
 }
@@ -2172,8 +2452,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_f_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_e_stance_jac:(x[7],p[11])->(df_dx[7x7]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_stance_jac:(x[7],p[12])->(df_dx[7x7]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2368,7 +2648,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_alloc_mem(void) {
@@ -2454,8 +2734,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_stance_mass:(x[7],p[11])->(M[3x3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_stance_mass:(x[7],p[12])->(M[3x3]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2527,7 +2807,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_alloc_mem(void) {
@@ -2613,14 +2893,14 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_e_stance_guards:(x[7],p[11])->(g[2]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_stance_guards:(x[7],p[12])->(g[4]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26;
+  casadi_real a24, a25, a26, a27, a28, a29;
   a00=arg[0][6];
   a01=CLIMB_F(sin)(a00);
   if (res[0]!=0) res[0][0]=a01;
@@ -2661,98 +2941,133 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a08*a17);
   a20=(a20*a09);
   a23=(a05*a13);
-  a06=(a06*a12);
-  a23=(a23+a06);
+  a24=(a06*a12);
+  a23=(a23+a24);
   a20=(a20*a23);
   a18=(a18-a20);
-  a17=(a17*a15);
-  a17=(a17*a09);
-  a17=(a17*a05);
-  a18=(a18+a17);
-  a17=casadi_sq(a08);
-  a20=(a11*a17);
+  a20=(a17*a15);
   a20=(a20*a09);
-  a20=(a20*a22);
-  a20=(a20*a01);
-  a18=(a18-a20);
-  a20=(a11*a08);
-  a06=(a20*a15);
-  a06=(a06*a09);
-  a06=(a06*a22);
-  a06=(a06*a01);
-  a06=(a06*a13);
-  a18=(a18+a06);
-  a06=casadi_sq(a11);
-  a06=(a06*a08);
-  a24=(a06*a15);
+  a20=(a20*a05);
+  a18=(a18+a20);
+  a20=casadi_sq(a08);
+  a24=(a11*a20);
   a24=(a24*a09);
   a24=(a24*a22);
-  a24=(a24*a12);
+  a24=(a24*a01);
+  a18=(a18-a24);
+  a24=(a11*a08);
+  a25=(a24*a15);
+  a25=(a25*a09);
+  a25=(a25*a22);
+  a25=(a25*a01);
+  a25=(a25*a13);
+  a18=(a18+a25);
+  a25=casadi_sq(a11);
+  a25=(a25*a08);
+  a26=(a25*a15);
+  a26=(a26*a09);
+  a26=(a26*a22);
+  a26=(a26*a12);
   a00=CLIMB_F(cos)(a00);
-  a25=casadi_sq(a00);
-  a24=(a24*a25);
-  a18=(a18+a24);
-  a24=CLIMB_R(2.);
-  a24=(a24*a11);
-  a24=(a24*a08);
-  a11=(a24*a15);
-  a11=(a11*a09);
-  a11=(a11*a21);
-  a26=arg[0][5];
-  a11=(a11*a26);
-  a11=(a11*a12);
-  a11=(a11*a00);
-  a18=(a18+a11);
-  a11=arg[1][5];
-  a11=(a11+a19);
+  a27=casadi_sq(a00);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=CLIMB_R(2.);
+  a26=(a26*a11);
+  a26=(a26*a08);
+  a28=(a26*a15);
+  a28=(a28*a09);
+  a28=(a28*a21);
+  a29=arg[0][5];
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a00);
+  a18=(a18+a28);
+  a28=arg[1][5];
+  a28=(a28+a19);
   a02=casadi_sq(a02);
   a02=(a02*a03);
-  a11=(a11+a02);
-  a17=(a17*a09);
-  a11=(a11+a17);
-  a17=casadi_sq(a15);
-  a17=(a17*a09);
-  a11=(a11+a17);
-  a17=-CLIMB_R(2.);
-  a17=(a17*a08);
-  a17=(a17*a15);
-  a17=(a17*a09);
-  a17=(a17*a13);
-  a11=(a11+a17);
-  a18=(a18/a11);
-  a07=(a07*a18);
-  a18=casadi_sq(a26);
-  a10=(a10*a18);
-  a10=(a10*a23);
-  a04=(a04*a18);
-  a04=(a04*a05);
-  a10=(a10-a04);
-  a16=(a16*a18);
-  a16=(a16*a05);
-  a10=(a10-a16);
+  a28=(a28+a02);
   a20=(a20*a09);
-  a20=(a20*a22);
-  a20=(a20*a01);
-  a20=(a20*a14);
-  a10=(a10+a20);
-  a06=(a06*a09);
-  a06=(a06*a22);
-  a06=(a06*a23);
-  a06=(a06*a25);
-  a10=(a10+a06);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a09);
+  a28=(a28+a20);
+  a20=-CLIMB_R(2.);
+  a02=(a20*a08);
+  a02=(a02*a15);
+  a02=(a02*a09);
+  a02=(a02*a13);
+  a28=(a28+a02);
+  a18=(a18/a28);
+  a07=(a07*a18);
+  a28=casadi_sq(a29);
+  a02=(a10*a28);
+  a13=(a02*a23);
+  a15=(a04*a28);
+  a19=(a15*a05);
+  a13=(a13-a19);
+  a28=(a16*a28);
+  a19=(a28*a05);
+  a13=(a13-a19);
   a24=(a24*a09);
-  a24=(a24*a21);
-  a24=(a24*a26);
-  a24=(a24*a23);
-  a24=(a24*a00);
-  a10=(a10+a24);
-  a07=(a07-a10);
+  a24=(a24*a22);
+  a24=(a24*a01);
+  a01=(a24*a14);
+  a13=(a13+a01);
+  a25=(a25*a09);
+  a25=(a25*a22);
+  a22=(a25*a23);
+  a22=(a22*a27);
+  a13=(a13+a22);
+  a26=(a26*a09);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a23);
+  a26=(a26*a00);
+  a13=(a13+a26);
+  a07=(a07-a13);
   if (res[0]!=0) res[0][1]=a07;
+  a04=(a04*a05);
+  a10=(a10*a23);
+  a04=(a04-a10);
+  a16=(a16*a05);
+  a04=(a04+a16);
+  a04=(a04*a18);
+  a03=(a17*a03);
+  a17=(a17*a09);
+  a03=(a03+a17);
+  a15=(a15*a06);
+  a03=(a03+a15);
+  a02=(a02*a14);
+  a03=(a03-a02);
+  a28=(a28*a06);
+  a03=(a03+a28);
+  a24=(a24*a23);
+  a03=(a03+a24);
+  a25=(a25*a27);
+  a25=(a25*a14);
+  a03=(a03-a25);
+  a20=(a20*a11);
+  a20=(a20*a08);
+  a20=(a20*a09);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a00);
+  a20=(a20*a14);
+  a03=(a03+a20);
+  a04=(a04-a03);
+  a03=arg[1][11];
+  a04=(a04/a03);
+  a03=(a07-a04);
+  if (res[0]!=0) res[0][2]=a03;
+  a07=(a07+a04);
+  if (res[0]!=0) res[0][3]=a07;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_alloc_mem(void) {
@@ -2817,7 +3132,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_guards_sparsity_in(casadi_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2838,13 +3153,13 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_stance_fg:(x[8],pc[30])->(xdot[8],g[2]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_stance_fg:(x[8],pc[33])->(xdot[8],g[4]) */
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16;
+  casadi_real a12, a13, a14, a15, a16, a17, a18;
   a00=arg[0][3];
   if (res[0]!=0) res[0][0]=a00;
   a00=arg[0][4];
@@ -2854,16 +3169,16 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=CLIMB_R(0.);
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
-  a01=arg[1][11];
+  a01=arg[1][12];
   a02=arg[0][2];
   a03=CLIMB_F(sin)(a02);
   a01=(a01*a03);
-  a04=arg[1][12];
+  a04=arg[1][13];
   a05=arg[0][6];
   a06=CLIMB_F(sin)(a05);
   a04=(a04*a06);
   a01=(a01-a04);
-  a07=arg[1][13];
+  a07=arg[1][14];
   a08=arg[1][10];
   a08=(a08*a06);
   a09=CLIMB_F(cos)(a08);
@@ -2874,29 +3189,29 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10+a11);
   a07=(a07*a10);
   a01=(a01-a07);
-  a11=arg[1][14];
+  a11=arg[1][15];
   a11=(a11*a03);
   a01=(a01+a11);
-  a11=arg[1][15];
+  a11=arg[1][16];
   a11=(a11*a06);
   a01=(a01-a11);
-  a12=arg[1][16];
+  a12=arg[1][17];
   a12=(a12*a06);
   a12=(a12*a09);
   a01=(a01+a12);
-  a12=arg[1][17];
+  a12=arg[1][18];
   a12=(a12*a08);
   a05=CLIMB_F(cos)(a05);
   a13=casadi_sq(a05);
   a12=(a12*a13);
   a01=(a01+a12);
-  a12=arg[1][18];
+  a12=arg[1][19];
   a12=(a12*a00);
   a12=(a12*a08);
   a12=(a12*a05);
   a01=(a01+a12);
-  a12=arg[1][20];
-  a14=arg[1][21];
+  a12=arg[1][21];
+  a14=arg[1][22];
   a14=(a14*a09);
   a12=(a12+a14);
   a01=(a01/a12);
@@ -2904,12 +3219,12 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a12;
   a12=arg[1][9];
   if (res[0]!=0) res[0][6]=a12;
-  a12=arg[1][22];
+  a12=arg[1][23];
   a14=(a12*a01);
   a14=(a14*a09);
   a15=arg[1][6];
   a15=(a15*a01);
-  a16=arg[1][19];
+  a16=arg[1][20];
   a16=(a16*a01);
   a15=(a15+a16);
   a15=(a15+a04);
@@ -2920,51 +3235,81 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12*a15);
   a12=(a12*a08);
   a14=(a14-a12);
-  a12=arg[1][23];
+  a12=arg[1][24];
   a12=(a12*a05);
   a14=(a14*a12);
   if (res[0]!=0) res[0][7]=a14;
   if (res[1]!=0) res[1][0]=a06;
-  a14=arg[1][24];
+  a14=arg[1][25];
   a12=(a14*a02);
-  a11=arg[1][25];
+  a11=arg[1][26];
   a09=(a02*a09);
   a08=(a03*a08);
   a09=(a09-a08);
   a08=(a11*a09);
   a12=(a12-a08);
-  a08=arg[1][26];
-  a02=(a08*a02);
-  a12=(a12+a02);
-  a12=(a12*a01);
-  a11=(a11*a15);
-  a11=(a11*a10);
-  a14=(a14*a15);
-  a14=(a14*a03);
-  a11=(a11-a14);
-  a08=(a08*a15);
-  a08=(a08*a03);
-  a11=(a11-a08);
   a08=arg[1][27];
-  a08=(a08*a06);
-  a08=(a08*a09);
-  a11=(a11+a08);
-  a08=arg[1][28];
-  a08=(a08*a10);
-  a08=(a08*a13);
-  a11=(a11+a08);
-  a08=arg[1][29];
-  a08=(a08*a00);
-  a08=(a08*a10);
-  a08=(a08*a05);
-  a11=(a11+a08);
-  a12=(a12-a11);
+  a07=(a08*a02);
+  a12=(a12+a07);
+  a12=(a12*a01);
+  a07=(a11*a15);
+  a04=(a07*a10);
+  a16=(a14*a15);
+  a17=(a16*a03);
+  a04=(a04-a17);
+  a15=(a08*a15);
+  a17=(a15*a03);
+  a04=(a04-a17);
+  a17=arg[1][28];
+  a17=(a17*a06);
+  a06=(a17*a09);
+  a04=(a04+a06);
+  a06=arg[1][29];
+  a18=(a06*a10);
+  a18=(a18*a13);
+  a04=(a04+a18);
+  a18=arg[1][30];
+  a18=(a18*a00);
+  a18=(a18*a10);
+  a18=(a18*a05);
+  a04=(a04+a18);
+  a12=(a12-a04);
   if (res[1]!=0) res[1][1]=a12;
+  a14=(a14*a03);
+  a11=(a11*a10);
+  a14=(a14-a11);
+  a08=(a08*a03);
+  a14=(a14+a08);
+  a14=(a14*a01);
+  a01=arg[1][31];
+  a16=(a16*a02);
+  a01=(a01+a16);
+  a07=(a07*a09);
+  a01=(a01-a07);
+  a15=(a15*a02);
+  a01=(a01+a15);
+  a17=(a17*a10);
+  a01=(a01+a17);
+  a06=(a06*a13);
+  a06=(a06*a09);
+  a01=(a01-a06);
+  a06=arg[1][32];
+  a06=(a06*a00);
+  a06=(a06*a05);
+  a06=(a06*a09);
+  a01=(a01+a06);
+  a14=(a14-a01);
+  a01=arg[1][11];
+  a14=(a14/a01);
+  a01=(a12-a14);
+  if (res[1]!=0) res[1][2]=a01;
+  a12=(a12+a14);
+  if (res[1]!=0) res[1][3]=a12;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_alloc_mem(void) {
@@ -3023,7 +3368,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_stance_fg_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_fg_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
-    case 1: return casadi_s9;
+    case 1: return casadi_s10;
     default: return 0;
   }
 }
@@ -3031,7 +3376,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_fg_sparsity_in(casadi_int i
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
-    case 1: return casadi_s7;
+    case 1: return casadi_s11;
     default: return 0;
   }
 }
@@ -3052,8 +3397,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_e_stance_times:(p[11])->(ts_tmax[2]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_stance_times:(p[12])->(ts_tmax[2]) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3068,7 +3413,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_times_alloc_mem(void) {
@@ -3131,7 +3476,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_times_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_times_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -3152,8 +3497,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_times_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_stance_contact:(x[7],p[11])->(nt[2]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_stance_contact:(x[7],p[12])->(nt[2]) */
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3320,7 +3665,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_alloc_mem(void) {
@@ -3385,7 +3730,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_contact_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_contact_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -3406,8 +3751,6897 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_e_guard_fall_back_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_stance_enabled:(x[7],p[12])->(enabled[4]) */
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[1][11];
+  a0=(CLIMB_R(1.)/a0);
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f16(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "enabled";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_pos_pre:(p[12])->(c[24]) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0][3];
+  a01=arg[0][0];
+  a02=(a00*a01);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[0][4];
+  a03=arg[0][1];
+  a04=(a02*a03);
+  if (res[0]!=0) res[0][1]=a04;
+  a04=arg[0][2];
+  a05=(a04*a03);
+  if (res[0]!=0) res[0][2]=a05;
+  a05=(a01+a03);
+  if (res[0]!=0) res[0][3]=a05;
+  a06=CLIMB_R(1.);
+  a05=casadi_sq(a05);
+  a06=(a06+a05);
+  if (res[0]!=0) res[0][4]=a06;
+  a06=casadi_sq(a02);
+  a05=(a06*a03);
+  if (res[0]!=0) res[0][5]=a05;
+  a07=arg[0][5];
+  a08=arg[0][6];
+  a07=(a07+a08);
+  a09=casadi_sq(a00);
+  a09=(a09*a01);
+  a07=(a07+a09);
+  a07=(a07+a05);
+  a05=casadi_sq(a04);
+  a05=(a05*a03);
+  a07=(a07+a05);
+  if (res[0]!=0) res[0][6]=a07;
+  a07=-CLIMB_R(2.);
+  a05=(a07*a02);
+  a05=(a05*a04);
+  a05=(a05*a03);
+  if (res[0]!=0) res[0][7]=a05;
+  a05=arg[0][11];
+  a05=casadi_sq(a05);
+  if (res[0]!=0) res[0][8]=a05;
+  a05=arg[0][10];
+  a09=(a05*a02);
+  a10=(a09*a03);
+  a11=arg[0][9];
+  a12=casadi_sq(a11);
+  a10=(a10*a12);
+  if (res[0]!=0) res[0][9]=a10;
+  a10=casadi_sq(a05);
+  a10=(a10*a02);
+  a13=(a10*a03);
+  a13=(a13*a12);
+  if (res[0]!=0) res[0][10]=a13;
+  a13=CLIMB_R(2.);
+  a13=(a13*a05);
+  a13=(a13*a02);
+  a14=(a13*a03);
+  a14=(a14*a11);
+  if (res[0]!=0) res[0][11]=a14;
+  a14=arg[0][8];
+  a15=(a14*a01);
+  a16=(a14*a03);
+  a15=(a15+a16);
+  if (res[0]!=0) res[0][12]=a15;
+  a07=(a07*a05);
+  a07=(a07*a02);
+  a07=(a07*a03);
+  a07=(a07*a11);
+  if (res[0]!=0) res[0][13]=a07;
+  a00=(a00*a14);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][14]=a00;
+  a08=(a05*a08);
+  a08=(a08*a12);
+  if (res[0]!=0) res[0][15]=a08;
+  a08=(a02*a14);
+  a08=(a08*a03);
+  if (res[0]!=0) res[0][16]=a08;
+  a14=(a14*a04);
+  a14=(a14*a03);
+  if (res[0]!=0) res[0][17]=a14;
+  a06=(a05*a06);
+  a06=(a06*a03);
+  a06=(a06*a12);
+  if (res[0]!=0) res[0][18]=a06;
+  a09=(a09*a04);
+  a09=(a09*a03);
+  a09=(a09*a12);
+  if (res[0]!=0) res[0][19]=a09;
+  a10=(a10*a04);
+  a10=(a10*a03);
+  a10=(a10*a12);
+  if (res[0]!=0) res[0][20]=a10;
+  a13=(a13*a04);
+  a13=(a13*a03);
+  a13=(a13*a11);
+  if (res[0]!=0) res[0][21]=a13;
+  a02=(a02*a04);
+  a02=(a02*a03);
+  if (res[0]!=0) res[0][22]=a02;
+  a05=(a05*a11);
+  if (res[0]!=0) res[0][23]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_pre_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_pre_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_pre_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_pre_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_pre_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_pre_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_pre_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_pre_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_pre_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_pos_pre_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_pre_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_pre_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_pre_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_pre_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_pos_f:(x[8],pc[36])->(xdot[8]) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38;
+  a00=arg[0][3];
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][4];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][5];
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1][12];
+  a02=arg[0][2];
+  a03=CLIMB_F(cos)(a02);
+  a04=(a01*a03);
+  a05=arg[1][13];
+  a06=arg[1][10];
+  a07=arg[0][6];
+  a08=CLIMB_F(sin)(a07);
+  a06=(a06*a08);
+  a09=CLIMB_F(cos)(a06);
+  a10=(a03*a09);
+  a02=CLIMB_F(sin)(a02);
+  a06=CLIMB_F(sin)(a06);
+  a11=(a02*a06);
+  a10=(a10-a11);
+  a11=(a05*a10);
+  a04=(a04-a11);
+  a11=arg[1][14];
+  a12=(a11*a03);
+  a04=(a04+a12);
+  a12=arg[1][15];
+  a13=arg[1][16];
+  a14=casadi_sq(a04);
+  a13=(a13+a14);
+  a13=CLIMB_F(sqrt)(a13);
+  a14=(a12/a13);
+  a15=(a04*a14);
+  a16=arg[1][18];
+  a17=arg[1][19];
+  a17=(a17*a09);
+  a16=(a16+a17);
+  a17=(a04/a13);
+  a18=(a16*a17);
+  a15=(a15+a18);
+  a18=(a15*a14);
+  a04=(a04-a18);
+  a18=(a15/a13);
+  a19=(a14/a13);
+  a20=casadi_sq(a19);
+  a21=CLIMB_R(1.);
+  a22=casadi_sq(a14);
+  a21=(a21-a22);
+  a22=casadi_sq(a21);
+  a20=(a20+a22);
+  a22=arg[1][20];
+  a20=(a20+a22);
+  a22=(a14*a17);
+  a23=casadi_sq(a22);
+  a20=(a20+a23);
+  a20=CLIMB_F(sqrt)(a20);
+  a19=(a19/a20);
+  a23=(a18*a19);
+  a21=(a21/a20);
+  a24=(a04*a21);
+  a23=(a23+a24);
+  a24=(a01*a02);
+  a25=(a02*a09);
+  a26=(a03*a06);
+  a25=(a25+a26);
+  a26=(a05*a25);
+  a24=(a24-a26);
+  a26=(a11*a02);
+  a24=(a24+a26);
+  a26=arg[1][11];
+  a26=(a26/a20);
+  a27=(a24*a26);
+  a23=(a23-a27);
+  a27=(a15*a17);
+  a16=(a16-a27);
+  a22=(a22/a20);
+  a27=(a16*a22);
+  a23=(a23-a27);
+  a27=(a23*a21);
+  a04=(a04-a27);
+  a27=(a23*a19);
+  a27=(a27-a18);
+  a18=(a24*a17);
+  a28=(a18/a13);
+  a29=(a28*a19);
+  a30=(a18*a14);
+  a31=(a30*a21);
+  a29=(a29-a31);
+  a31=(a12*a26);
+  a29=(a29-a31);
+  a31=(a18*a17);
+  a31=(a24-a31);
+  a32=(a31*a22);
+  a29=(a29-a32);
+  a19=(a29*a19);
+  a19=(a19-a28);
+  a28=casadi_sq(a19);
+  a32=(a29*a21);
+  a30=(a30+a32);
+  a32=casadi_sq(a30);
+  a28=(a28+a32);
+  a32=(a29*a26);
+  a12=(a12+a32);
+  a32=casadi_sq(a12);
+  a28=(a28+a32);
+  a32=(a29*a22);
+  a31=(a31+a32);
+  a32=casadi_sq(a31);
+  a28=(a28+a32);
+  a28=CLIMB_F(sqrt)(a28);
+  a19=(a19/a28);
+  a32=(a27*a19);
+  a30=(a30/a28);
+  a33=(a04*a30);
+  a32=(a32-a33);
+  a33=(a23*a26);
+  a24=(a24+a33);
+  a12=(a12/a28);
+  a33=(a24*a12);
+  a32=(a32+a33);
+  a33=(a23*a22);
+  a16=(a16+a33);
+  a31=(a31/a28);
+  a33=(a16*a31);
+  a32=(a32+a33);
+  a33=(a32*a30);
+  a04=(a04+a33);
+  a19=(a32*a19);
+  a27=(a27-a19);
+  a27=casadi_sq(a27);
+  a19=casadi_sq(a04);
+  a27=(a27+a19);
+  a19=(a32*a12);
+  a24=(a24-a19);
+  a19=casadi_sq(a24);
+  a27=(a27+a19);
+  a19=(a32*a31);
+  a16=(a16-a19);
+  a19=casadi_sq(a16);
+  a27=(a27+a19);
+  a27=CLIMB_F(sqrt)(a27);
+  a04=(a04/a27);
+  a19=casadi_sq(a00);
+  a33=(a05*a19);
+  a34=(a33*a25);
+  a01=(a01*a19);
+  a35=(a01*a02);
+  a34=(a34-a35);
+  a11=(a11*a19);
+  a35=(a11*a02);
+  a34=(a34-a35);
+  a35=arg[1][21];
+  a35=(a35*a08);
+  a36=(a35*a10);
+  a34=(a34+a36);
+  a36=arg[1][22];
+  a37=(a36*a25);
+  a07=CLIMB_F(cos)(a07);
+  a38=casadi_sq(a07);
+  a37=(a37*a38);
+  a34=(a34+a37);
+  a37=arg[1][23];
+  a37=(a37*a00);
+  a37=(a37*a25);
+  a37=(a37*a07);
+  a34=(a34+a37);
+  a04=(a04*a34);
+  a24=(a24/a27);
+  a37=arg[1][24];
+  a01=(a01*a03);
+  a37=(a37+a01);
+  a33=(a33*a10);
+  a37=(a37-a33);
+  a11=(a11*a03);
+  a37=(a37+a11);
+  a35=(a35*a25);
+  a37=(a37+a35);
+  a36=(a36*a38);
+  a36=(a36*a10);
+  a37=(a37-a36);
+  a36=arg[1][25];
+  a36=(a36*a00);
+  a36=(a36*a07);
+  a36=(a36*a10);
+  a37=(a37+a36);
+  a24=(a24*a37);
+  a04=(a04+a24);
+  a16=(a16/a27);
+  a24=arg[1][26];
+  a24=(a24*a02);
+  a36=arg[1][27];
+  a36=(a36*a08);
+  a24=(a24-a36);
+  a35=arg[1][28];
+  a35=(a35*a25);
+  a24=(a24-a35);
+  a11=arg[1][29];
+  a11=(a11*a02);
+  a24=(a24+a11);
+  a11=arg[1][30];
+  a11=(a11*a08);
+  a24=(a24-a11);
+  a02=arg[1][31];
+  a02=(a02*a08);
+  a02=(a02*a09);
+  a24=(a24+a02);
+  a02=arg[1][32];
+  a02=(a02*a06);
+  a02=(a02*a38);
+  a24=(a24+a02);
+  a02=arg[1][33];
+  a02=(a02*a00);
+  a02=(a02*a06);
+  a02=(a02*a07);
+  a24=(a24+a02);
+  a16=(a16*a24);
+  a04=(a04+a16);
+  a04=(a04/a27);
+  a15=(a15*a04);
+  a27=(a14*a34);
+  a17=(a17*a24);
+  a27=(a27+a17);
+  a15=(a15-a27);
+  a30=(a30*a34);
+  a12=(a12*a37);
+  a30=(a30-a12);
+  a31=(a31*a24);
+  a30=(a30-a31);
+  a32=(a32*a04);
+  a30=(a30+a32);
+  a30=(a30/a28);
+  a18=(a18*a30);
+  a15=(a15-a18);
+  a26=(a26*a37);
+  a21=(a21*a34);
+  a26=(a26-a21);
+  a22=(a22*a24);
+  a26=(a26+a22);
+  a23=(a23*a04);
+  a26=(a26+a23);
+  a29=(a29*a30);
+  a26=(a26-a29);
+  a26=(a26/a20);
+  a14=(a14*a26);
+  a15=(a15-a14);
+  a15=(a15/a13);
+  if (res[0]!=0) res[0][3]=a15;
+  if (res[0]!=0) res[0][4]=a30;
+  a13=(-a04);
+  if (res[0]!=0) res[0][5]=a13;
+  a13=arg[1][9];
+  if (res[0]!=0) res[0][6]=a13;
+  a13=arg[1][34];
+  a14=(a13*a04);
+  a14=(a14*a09);
+  a09=arg[1][6];
+  a09=(a09*a04);
+  a26=arg[1][17];
+  a26=(a26*a04);
+  a09=(a09+a26);
+  a09=(a09+a36);
+  a09=(a09+a35);
+  a15=(a05*a15);
+  a15=(a15*a10);
+  a09=(a09+a15);
+  a05=(a05*a30);
+  a05=(a05*a25);
+  a09=(a09+a05);
+  a09=(a09+a11);
+  a14=(a14-a09);
+  a13=(a13*a19);
+  a13=(a13*a06);
+  a14=(a14-a13);
+  a13=arg[1][35];
+  a13=(a13*a07);
+  a14=(a14*a13);
+  if (res[0]!=0) res[0][7]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f18(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_f_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_f_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_f_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_f_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_f_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_f_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_f_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_f_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_f_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_pos_f_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_f_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "pc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_f_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_f_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s13;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_f_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_f_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_pos_jac:(x[7],p[12])->(df_dx[7x7]) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
+  casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
+  casadi_real a132, a133, a134, a135, a136, a137, a138;
+  a000=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a000;
+  if (res[0]!=0) res[0][1]=a000;
+  if (res[0]!=0) res[0][2]=a000;
+  if (res[0]!=0) res[0][3]=a000;
+  if (res[0]!=0) res[0][4]=a000;
+  if (res[0]!=0) res[0][5]=a000;
+  if (res[0]!=0) res[0][6]=a000;
+  if (res[0]!=0) res[0][7]=a000;
+  if (res[0]!=0) res[0][8]=a000;
+  if (res[0]!=0) res[0][9]=a000;
+  if (res[0]!=0) res[0][10]=a000;
+  if (res[0]!=0) res[0][11]=a000;
+  if (res[0]!=0) res[0][12]=a000;
+  if (res[0]!=0) res[0][13]=a000;
+  if (res[0]!=0) res[0][14]=a000;
+  if (res[0]!=0) res[0][15]=a000;
+  if (res[0]!=0) res[0][16]=a000;
+  a001=arg[1][3];
+  a002=arg[1][0];
+  a003=(a001*a002);
+  a004=arg[0][2];
+  a005=CLIMB_F(cos)(a004);
+  a006=(a003*a005);
+  a007=arg[1][4];
+  a008=arg[1][1];
+  a009=(a007*a008);
+  a010=arg[1][10];
+  a011=arg[0][6];
+  a012=CLIMB_F(sin)(a011);
+  a013=(a010*a012);
+  a014=CLIMB_F(cos)(a013);
+  a015=(a005*a014);
+  a004=CLIMB_F(sin)(a004);
+  a013=CLIMB_F(sin)(a013);
+  a016=(a004*a013);
+  a015=(a015-a016);
+  a016=(a009*a015);
+  a006=(a006-a016);
+  a016=arg[1][2];
+  a017=(a016*a008);
+  a018=(a017*a005);
+  a006=(a006+a018);
+  a018=(a002+a008);
+  a019=CLIMB_R(1.);
+  a020=casadi_sq(a018);
+  a020=(a019+a020);
+  a021=casadi_sq(a006);
+  a020=(a020+a021);
+  a020=CLIMB_F(sqrt)(a020);
+  a021=(a018/a020);
+  a022=(a006*a021);
+  a023=arg[1][5];
+  a024=arg[1][6];
+  a023=(a023+a024);
+  a025=casadi_sq(a001);
+  a025=(a025*a002);
+  a023=(a023+a025);
+  a025=casadi_sq(a007);
+  a026=(a025*a008);
+  a023=(a023+a026);
+  a026=casadi_sq(a016);
+  a026=(a026*a008);
+  a023=(a023+a026);
+  a026=-CLIMB_R(2.);
+  a027=(a026*a007);
+  a027=(a027*a016);
+  a027=(a027*a008);
+  a028=(a027*a014);
+  a023=(a023+a028);
+  a028=(a006/a020);
+  a029=(a023*a028);
+  a022=(a022+a029);
+  a029=(a022*a021);
+  a029=(a006-a029);
+  a030=(a022/a020);
+  a031=(a021/a020);
+  a032=casadi_sq(a031);
+  a033=casadi_sq(a021);
+  a033=(a019-a033);
+  a034=casadi_sq(a033);
+  a032=(a032+a034);
+  a034=arg[1][11];
+  a035=casadi_sq(a034);
+  a032=(a032+a035);
+  a035=(a021*a028);
+  a036=casadi_sq(a035);
+  a032=(a032+a036);
+  a032=CLIMB_F(sqrt)(a032);
+  a036=(a031/a032);
+  a037=(a030*a036);
+  a038=(a033/a032);
+  a039=(a029*a038);
+  a037=(a037+a039);
+  a039=(a003*a004);
+  a040=(a004*a014);
+  a041=(a005*a013);
+  a040=(a040+a041);
+  a041=(a009*a040);
+  a042=(a039-a041);
+  a043=(a017*a004);
+  a042=(a042+a043);
+  a034=(a034/a032);
+  a044=(a042*a034);
+  a037=(a037-a044);
+  a044=(a022*a028);
+  a044=(a023-a044);
+  a045=(a035/a032);
+  a046=(a044*a045);
+  a037=(a037-a046);
+  a046=(a037*a038);
+  a046=(a029-a046);
+  a047=(a037*a036);
+  a047=(a047-a030);
+  a048=(a042*a028);
+  a049=(a048/a020);
+  a050=(a049*a036);
+  a051=(a048*a021);
+  a052=(a051*a038);
+  a050=(a050-a052);
+  a052=(a018*a034);
+  a050=(a050-a052);
+  a052=(a048*a028);
+  a052=(a042-a052);
+  a053=(a052*a045);
+  a050=(a050-a053);
+  a053=(a050*a036);
+  a053=(a053-a049);
+  a054=casadi_sq(a053);
+  a055=(a050*a038);
+  a055=(a051+a055);
+  a056=casadi_sq(a055);
+  a054=(a054+a056);
+  a056=(a050*a034);
+  a056=(a018+a056);
+  a057=casadi_sq(a056);
+  a054=(a054+a057);
+  a057=(a050*a045);
+  a057=(a052+a057);
+  a058=casadi_sq(a057);
+  a054=(a054+a058);
+  a054=CLIMB_F(sqrt)(a054);
+  a058=(a053/a054);
+  a059=(a047*a058);
+  a060=(a055/a054);
+  a061=(a046*a060);
+  a059=(a059-a061);
+  a061=(a037*a034);
+  a061=(a042+a061);
+  a062=(a056/a054);
+  a063=(a061*a062);
+  a059=(a059+a063);
+  a063=(a037*a045);
+  a063=(a044+a063);
+  a064=(a057/a054);
+  a065=(a063*a064);
+  a059=(a059+a065);
+  a065=(a059*a060);
+  a065=(a046+a065);
+  a066=(a059*a058);
+  a066=(a047-a066);
+  a067=casadi_sq(a066);
+  a068=casadi_sq(a065);
+  a067=(a067+a068);
+  a068=(a059*a062);
+  a068=(a061-a068);
+  a069=casadi_sq(a068);
+  a067=(a067+a069);
+  a069=(a059*a064);
+  a069=(a063-a069);
+  a070=casadi_sq(a069);
+  a067=(a067+a070);
+  a067=CLIMB_F(sqrt)(a067);
+  a070=(a065/a067);
+  a071=arg[0][5];
+  a072=casadi_sq(a071);
+  a073=(a009*a072);
+  a074=(a073*a040);
+  a075=(a003*a072);
+  a076=(a075*a004);
+  a074=(a074-a076);
+  a072=(a017*a072);
+  a076=(a072*a004);
+  a074=(a074-a076);
+  a076=(a010*a007);
+  a077=(a076*a008);
+  a078=arg[1][9];
+  a079=casadi_sq(a078);
+  a077=(a077*a079);
+  a080=(a077*a012);
+  a081=(a080*a015);
+  a074=(a074+a081);
+  a081=casadi_sq(a010);
+  a081=(a081*a007);
+  a082=(a081*a008);
+  a082=(a082*a079);
+  a083=(a082*a040);
+  a011=CLIMB_F(cos)(a011);
+  a084=casadi_sq(a011);
+  a085=(a083*a084);
+  a085=(a074+a085);
+  a086=CLIMB_R(2.);
+  a086=(a086*a010);
+  a086=(a086*a007);
+  a087=(a086*a008);
+  a087=(a087*a078);
+  a088=(a087*a071);
+  a089=(a088*a040);
+  a090=(a089*a011);
+  a085=(a085+a090);
+  a090=(a070*a085);
+  a091=(a068/a067);
+  a092=arg[1][8];
+  a093=(a092*a002);
+  a094=(a092*a008);
+  a093=(a093+a094);
+  a075=(a075*a005);
+  a093=(a093+a075);
+  a094=(a073*a015);
+  a093=(a093-a094);
+  a072=(a072*a005);
+  a093=(a093+a072);
+  a095=(a080*a040);
+  a093=(a093+a095);
+  a096=(a082*a084);
+  a097=(a096*a015);
+  a093=(a093-a097);
+  a026=(a026*a010);
+  a026=(a026*a007);
+  a026=(a026*a008);
+  a026=(a026*a078);
+  a097=(a026*a071);
+  a098=(a097*a011);
+  a099=(a098*a015);
+  a093=(a093+a099);
+  a099=(a091*a093);
+  a090=(a090+a099);
+  a099=(a069/a067);
+  a001=(a001*a092);
+  a001=(a001*a002);
+  a002=(a001*a004);
+  a024=(a010*a024);
+  a024=(a024*a079);
+  a100=(a024*a012);
+  a002=(a002-a100);
+  a007=(a007*a092);
+  a007=(a007*a008);
+  a100=(a007*a040);
+  a002=(a002-a100);
+  a092=(a092*a016);
+  a092=(a092*a008);
+  a100=(a092*a004);
+  a002=(a002+a100);
+  a025=(a010*a025);
+  a025=(a025*a008);
+  a025=(a025*a079);
+  a100=(a025*a012);
+  a002=(a002-a100);
+  a076=(a076*a016);
+  a076=(a076*a008);
+  a076=(a076*a079);
+  a100=(a076*a012);
+  a101=(a100*a014);
+  a002=(a002+a101);
+  a081=(a081*a016);
+  a081=(a081*a008);
+  a081=(a081*a079);
+  a079=(a081*a013);
+  a101=(a079*a084);
+  a002=(a002+a101);
+  a086=(a086*a016);
+  a086=(a086*a008);
+  a086=(a086*a078);
+  a078=(a086*a071);
+  a008=(a078*a013);
+  a016=(a008*a011);
+  a002=(a002+a016);
+  a016=(a099*a002);
+  a090=(a090+a016);
+  a090=(a090/a067);
+  a041=(a041-a039);
+  a041=(a041-a043);
+  a043=(a021*a041);
+  a039=(a006+a006);
+  a016=(a039*a041);
+  a101=(a020+a020);
+  a016=(a016/a101);
+  a102=(a031*a016);
+  a103=(a006*a102);
+  a043=(a043-a103);
+  a103=(a041/a020);
+  a104=(a028/a020);
+  a105=(a104*a016);
+  a103=(a103-a105);
+  a105=(a023*a103);
+  a043=(a043+a105);
+  a105=(a090*a043);
+  a106=(a021*a043);
+  a107=(a022*a102);
+  a106=(a106-a107);
+  a041=(a041-a106);
+  a106=(a043/a020);
+  a107=(a030/a020);
+  a108=(a107*a016);
+  a106=(a106-a108);
+  a108=(a036*a106);
+  a109=(a102/a020);
+  a110=(a031/a020);
+  a111=(a110*a016);
+  a109=(a109+a111);
+  a111=(a109/a032);
+  a112=(a036/a032);
+  a033=(a033+a033);
+  a113=(a021+a021);
+  a114=(a113*a102);
+  a115=(a033*a114);
+  a116=(a031+a031);
+  a109=(a116*a109);
+  a115=(a115-a109);
+  a035=(a035+a035);
+  a109=(a021*a103);
+  a117=(a028*a102);
+  a109=(a109-a117);
+  a117=(a035*a109);
+  a115=(a115+a117);
+  a117=(a032+a032);
+  a115=(a115/a117);
+  a118=(a112*a115);
+  a111=(a111+a118);
+  a118=(a030*a111);
+  a108=(a108-a118);
+  a118=(a038*a041);
+  a114=(a114/a032);
+  a119=(a038/a032);
+  a120=(a119*a115);
+  a114=(a114-a120);
+  a120=(a029*a114);
+  a118=(a118+a120);
+  a108=(a108+a118);
+  a118=(a034*a006);
+  a120=(a034/a032);
+  a121=(a120*a115);
+  a122=(a042*a121);
+  a118=(a118-a122);
+  a108=(a108-a118);
+  a109=(a109/a032);
+  a118=(a045/a032);
+  a122=(a118*a115);
+  a109=(a109-a122);
+  a122=(a044*a109);
+  a043=(a028*a043);
+  a123=(a022*a103);
+  a043=(a043+a123);
+  a123=(a045*a043);
+  a122=(a122-a123);
+  a108=(a108-a122);
+  a122=(a038*a108);
+  a123=(a037*a114);
+  a122=(a122+a123);
+  a041=(a041-a122);
+  a122=(a036*a108);
+  a123=(a037*a111);
+  a122=(a122-a123);
+  a122=(a122-a106);
+  a106=(a058*a122);
+  a123=(a028*a006);
+  a124=(a042*a103);
+  a123=(a123+a124);
+  a124=(a123/a020);
+  a125=(a049/a020);
+  a126=(a125*a016);
+  a124=(a124-a126);
+  a126=(a036*a124);
+  a127=(a049*a111);
+  a126=(a126-a127);
+  a127=(a021*a123);
+  a128=(a048*a102);
+  a127=(a127-a128);
+  a128=(a038*a127);
+  a129=(a051*a114);
+  a128=(a128+a129);
+  a126=(a126-a128);
+  a128=(a018*a121);
+  a126=(a126+a128);
+  a128=(a028*a123);
+  a129=(a048*a103);
+  a128=(a128+a129);
+  a128=(a006-a128);
+  a129=(a045*a128);
+  a130=(a052*a109);
+  a129=(a129+a130);
+  a126=(a126-a129);
+  a129=(a036*a126);
+  a111=(a050*a111);
+  a129=(a129-a111);
+  a129=(a129-a124);
+  a124=(a129/a054);
+  a111=(a058/a054);
+  a053=(a053+a053);
+  a129=(a053*a129);
+  a055=(a055+a055);
+  a130=(a038*a126);
+  a131=(a050*a114);
+  a130=(a130+a131);
+  a127=(a127+a130);
+  a130=(a055*a127);
+  a129=(a129+a130);
+  a056=(a056+a056);
+  a130=(a034*a126);
+  a131=(a050*a121);
+  a130=(a130-a131);
+  a131=(a056*a130);
+  a129=(a129+a131);
+  a057=(a057+a057);
+  a131=(a045*a126);
+  a132=(a050*a109);
+  a131=(a131+a132);
+  a128=(a128+a131);
+  a131=(a057*a128);
+  a129=(a129+a131);
+  a131=(a054+a054);
+  a129=(a129/a131);
+  a132=(a111*a129);
+  a124=(a124-a132);
+  a132=(a047*a124);
+  a106=(a106+a132);
+  a132=(a060*a041);
+  a127=(a127/a054);
+  a133=(a060/a054);
+  a134=(a133*a129);
+  a127=(a127-a134);
+  a134=(a046*a127);
+  a132=(a132+a134);
+  a106=(a106-a132);
+  a132=(a034*a108);
+  a134=(a037*a121);
+  a132=(a132-a134);
+  a132=(a006+a132);
+  a134=(a062*a132);
+  a130=(a130/a054);
+  a135=(a062/a054);
+  a136=(a135*a129);
+  a130=(a130-a136);
+  a136=(a061*a130);
+  a134=(a134+a136);
+  a106=(a106+a134);
+  a134=(a045*a108);
+  a136=(a037*a109);
+  a134=(a134+a136);
+  a134=(a134-a043);
+  a043=(a064*a134);
+  a128=(a128/a054);
+  a136=(a064/a054);
+  a137=(a136*a129);
+  a128=(a128-a137);
+  a137=(a063*a128);
+  a043=(a043+a137);
+  a106=(a106+a043);
+  a043=(a060*a106);
+  a137=(a059*a127);
+  a043=(a043+a137);
+  a041=(a041+a043);
+  a043=(a041/a067);
+  a137=(a070/a067);
+  a066=(a066+a066);
+  a138=(a058*a106);
+  a124=(a059*a124);
+  a138=(a138+a124);
+  a122=(a122-a138);
+  a122=(a066*a122);
+  a065=(a065+a065);
+  a041=(a065*a041);
+  a122=(a122+a041);
+  a068=(a068+a068);
+  a041=(a062*a106);
+  a138=(a059*a130);
+  a041=(a041+a138);
+  a132=(a132-a041);
+  a041=(a068*a132);
+  a122=(a122+a041);
+  a069=(a069+a069);
+  a041=(a064*a106);
+  a138=(a059*a128);
+  a041=(a041+a138);
+  a134=(a134-a041);
+  a041=(a069*a134);
+  a122=(a122+a041);
+  a041=(a067+a067);
+  a122=(a122/a041);
+  a138=(a137*a122);
+  a043=(a043-a138);
+  a043=(a085*a043);
+  a094=(a094-a075);
+  a094=(a094-a072);
+  a094=(a094-a095);
+  a095=(a082*a015);
+  a095=(a084*a095);
+  a094=(a094+a095);
+  a095=(a088*a015);
+  a095=(a011*a095);
+  a094=(a094+a095);
+  a095=(a070*a094);
+  a043=(a043+a095);
+  a132=(a132/a067);
+  a095=(a091/a067);
+  a072=(a095*a122);
+  a132=(a132-a072);
+  a132=(a093*a132);
+  a072=(a096*a040);
+  a074=(a074+a072);
+  a072=(a098*a040);
+  a074=(a074-a072);
+  a072=(a091*a074);
+  a132=(a132+a072);
+  a043=(a043+a132);
+  a134=(a134/a067);
+  a132=(a099/a067);
+  a072=(a132*a122);
+  a134=(a134-a072);
+  a134=(a002*a134);
+  a001=(a001*a005);
+  a072=(a007*a015);
+  a001=(a001-a072);
+  a092=(a092*a005);
+  a001=(a001+a092);
+  a092=(a099*a001);
+  a134=(a134+a092);
+  a043=(a043+a134);
+  a043=(a043/a067);
+  a134=(a090/a067);
+  a122=(a134*a122);
+  a043=(a043-a122);
+  a122=(a022*a043);
+  a105=(a105+a122);
+  a122=(a021*a094);
+  a092=(a085*a102);
+  a122=(a122-a092);
+  a103=(a002*a103);
+  a092=(a028*a001);
+  a103=(a103+a092);
+  a122=(a122+a103);
+  a105=(a105-a122);
+  a122=(a060*a085);
+  a103=(a062*a093);
+  a122=(a122-a103);
+  a103=(a064*a002);
+  a122=(a122-a103);
+  a103=(a059*a090);
+  a122=(a122+a103);
+  a122=(a122/a054);
+  a123=(a122*a123);
+  a127=(a085*a127);
+  a103=(a060*a094);
+  a127=(a127+a103);
+  a130=(a093*a130);
+  a103=(a062*a074);
+  a130=(a130+a103);
+  a127=(a127-a130);
+  a128=(a002*a128);
+  a130=(a064*a001);
+  a128=(a128+a130);
+  a127=(a127-a128);
+  a106=(a090*a106);
+  a128=(a059*a043);
+  a106=(a106+a128);
+  a127=(a127+a106);
+  a127=(a127/a054);
+  a106=(a122/a054);
+  a129=(a106*a129);
+  a127=(a127-a129);
+  a129=(a048*a127);
+  a123=(a123+a129);
+  a105=(a105-a123);
+  a074=(a034*a074);
+  a121=(a093*a121);
+  a074=(a074-a121);
+  a114=(a085*a114);
+  a094=(a038*a094);
+  a114=(a114+a094);
+  a074=(a074-a114);
+  a109=(a002*a109);
+  a001=(a045*a001);
+  a109=(a109+a001);
+  a074=(a074+a109);
+  a108=(a090*a108);
+  a109=(a037*a043);
+  a108=(a108+a109);
+  a074=(a074+a108);
+  a126=(a122*a126);
+  a108=(a050*a127);
+  a126=(a126+a108);
+  a074=(a074-a126);
+  a074=(a074/a032);
+  a126=(a034*a093);
+  a108=(a038*a085);
+  a126=(a126-a108);
+  a108=(a045*a002);
+  a126=(a126+a108);
+  a108=(a037*a090);
+  a126=(a126+a108);
+  a108=(a050*a122);
+  a126=(a126-a108);
+  a126=(a126/a032);
+  a108=(a126/a032);
+  a115=(a108*a115);
+  a074=(a074-a115);
+  a074=(a021*a074);
+  a102=(a126*a102);
+  a074=(a074-a102);
+  a105=(a105-a074);
+  a105=(a105/a020);
+  a074=(a022*a090);
+  a102=(a021*a085);
+  a115=(a028*a002);
+  a102=(a102+a115);
+  a074=(a074-a102);
+  a102=(a048*a122);
+  a074=(a074-a102);
+  a102=(a021*a126);
+  a074=(a074-a102);
+  a074=(a074/a020);
+  a074=(a074/a020);
+  a016=(a074*a016);
+  a105=(a105-a016);
+  if (res[0]!=0) res[0][17]=a105;
+  if (res[0]!=0) res[0][18]=a127;
+  a043=(-a043);
+  if (res[0]!=0) res[0][19]=a043;
+  if (res[0]!=0) res[0][20]=a000;
+  if (res[0]!=0) res[0][21]=a019;
+  if (res[0]!=0) res[0][22]=a000;
+  if (res[0]!=0) res[0][23]=a000;
+  if (res[0]!=0) res[0][24]=a000;
+  if (res[0]!=0) res[0][25]=a000;
+  if (res[0]!=0) res[0][26]=a000;
+  if (res[0]!=0) res[0][27]=a000;
+  if (res[0]!=0) res[0][28]=a000;
+  if (res[0]!=0) res[0][29]=a019;
+  if (res[0]!=0) res[0][30]=a000;
+  if (res[0]!=0) res[0][31]=a000;
+  if (res[0]!=0) res[0][32]=a000;
+  if (res[0]!=0) res[0][33]=a000;
+  if (res[0]!=0) res[0][34]=a000;
+  if (res[0]!=0) res[0][35]=a000;
+  if (res[0]!=0) res[0][36]=a000;
+  if (res[0]!=0) res[0][37]=a019;
+  a071=(a071+a071);
+  a019=(a009*a071);
+  a043=(a040*a019);
+  a003=(a003*a071);
+  a127=(a004*a003);
+  a043=(a043-a127);
+  a017=(a017*a071);
+  a004=(a004*a017);
+  a043=(a043-a004);
+  a087=(a040*a087);
+  a087=(a011*a087);
+  a043=(a043+a087);
+  a087=(a070*a043);
+  a003=(a005*a003);
+  a019=(a015*a019);
+  a003=(a003-a019);
+  a005=(a005*a017);
+  a003=(a003+a005);
+  a026=(a011*a026);
+  a026=(a015*a026);
+  a003=(a003+a026);
+  a026=(a091*a003);
+  a087=(a087+a026);
+  a086=(a013*a086);
+  a086=(a011*a086);
+  a026=(a099*a086);
+  a087=(a087+a026);
+  a087=(a087/a067);
+  a026=(a022*a087);
+  a005=(a021*a043);
+  a017=(a028*a086);
+  a005=(a005+a017);
+  a026=(a026-a005);
+  a005=(a060*a043);
+  a017=(a062*a003);
+  a005=(a005-a017);
+  a017=(a064*a086);
+  a005=(a005-a017);
+  a017=(a059*a087);
+  a005=(a005+a017);
+  a005=(a005/a054);
+  a017=(a048*a005);
+  a026=(a026-a017);
+  a003=(a034*a003);
+  a043=(a038*a043);
+  a003=(a003-a043);
+  a086=(a045*a086);
+  a003=(a003+a086);
+  a086=(a037*a087);
+  a003=(a003+a086);
+  a086=(a050*a005);
+  a003=(a003-a086);
+  a003=(a003/a032);
+  a003=(a021*a003);
+  a026=(a026-a003);
+  a026=(a026/a020);
+  if (res[0]!=0) res[0][38]=a026;
+  if (res[0]!=0) res[0][39]=a005;
+  a087=(-a087);
+  if (res[0]!=0) res[0][40]=a087;
+  if (res[0]!=0) res[0][41]=a000;
+  if (res[0]!=0) res[0][42]=a000;
+  if (res[0]!=0) res[0][43]=a000;
+  if (res[0]!=0) res[0][44]=a000;
+  a010=(a010*a011);
+  a087=(a040*a010);
+  a005=(a009*a087);
+  a026=(a021*a005);
+  a039=(a039*a005);
+  a039=(a039/a101);
+  a031=(a031*a039);
+  a006=(a006*a031);
+  a026=(a026-a006);
+  a006=(a005/a020);
+  a104=(a104*a039);
+  a006=(a006-a104);
+  a023=(a023*a006);
+  a013=(a013*a010);
+  a027=(a027*a013);
+  a104=(a028*a027);
+  a023=(a023-a104);
+  a026=(a026+a023);
+  a023=(a090*a026);
+  a104=(a021*a026);
+  a101=(a022*a031);
+  a104=(a104-a101);
+  a005=(a005-a104);
+  a104=(a026/a020);
+  a107=(a107*a039);
+  a104=(a104-a107);
+  a107=(a036*a104);
+  a101=(a031/a020);
+  a110=(a110*a039);
+  a101=(a101+a110);
+  a110=(a101/a032);
+  a113=(a113*a031);
+  a033=(a033*a113);
+  a116=(a116*a101);
+  a033=(a033-a116);
+  a116=(a021*a006);
+  a101=(a028*a031);
+  a116=(a116-a101);
+  a035=(a035*a116);
+  a033=(a033+a035);
+  a033=(a033/a117);
+  a112=(a112*a033);
+  a110=(a110+a112);
+  a030=(a030*a110);
+  a107=(a107-a030);
+  a030=(a038*a005);
+  a113=(a113/a032);
+  a119=(a119*a033);
+  a113=(a113-a119);
+  a029=(a029*a113);
+  a030=(a030+a029);
+  a107=(a107+a030);
+  a030=(a015*a010);
+  a009=(a009*a030);
+  a029=(a034*a009);
+  a120=(a120*a033);
+  a119=(a042*a120);
+  a029=(a029+a119);
+  a107=(a107+a029);
+  a116=(a116/a032);
+  a118=(a118*a033);
+  a116=(a116-a118);
+  a044=(a044*a116);
+  a026=(a028*a026);
+  a118=(a022*a006);
+  a026=(a026+a118);
+  a027=(a027+a026);
+  a026=(a045*a027);
+  a044=(a044-a026);
+  a107=(a107-a044);
+  a044=(a038*a107);
+  a026=(a037*a113);
+  a044=(a044+a026);
+  a005=(a005-a044);
+  a044=(a036*a107);
+  a026=(a037*a110);
+  a044=(a044-a026);
+  a044=(a044-a104);
+  a104=(a058*a044);
+  a042=(a042*a006);
+  a026=(a028*a009);
+  a042=(a042-a026);
+  a026=(a042/a020);
+  a125=(a125*a039);
+  a026=(a026-a125);
+  a125=(a036*a026);
+  a049=(a049*a110);
+  a125=(a125-a049);
+  a049=(a021*a042);
+  a118=(a048*a031);
+  a049=(a049-a118);
+  a118=(a038*a049);
+  a051=(a051*a113);
+  a118=(a118+a051);
+  a125=(a125-a118);
+  a018=(a018*a120);
+  a125=(a125+a018);
+  a052=(a052*a116);
+  a018=(a028*a042);
+  a118=(a048*a006);
+  a018=(a018+a118);
+  a018=(a009+a018);
+  a118=(a045*a018);
+  a052=(a052-a118);
+  a125=(a125-a052);
+  a036=(a036*a125);
+  a110=(a050*a110);
+  a036=(a036-a110);
+  a036=(a036-a026);
+  a026=(a036/a054);
+  a053=(a053*a036);
+  a036=(a038*a125);
+  a110=(a050*a113);
+  a036=(a036+a110);
+  a049=(a049+a036);
+  a055=(a055*a049);
+  a053=(a053+a055);
+  a055=(a034*a125);
+  a036=(a050*a120);
+  a055=(a055-a036);
+  a056=(a056*a055);
+  a053=(a053+a056);
+  a056=(a045*a125);
+  a036=(a050*a116);
+  a056=(a056+a036);
+  a056=(a056-a018);
+  a057=(a057*a056);
+  a053=(a053+a057);
+  a053=(a053/a131);
+  a111=(a111*a053);
+  a026=(a026-a111);
+  a047=(a047*a026);
+  a104=(a104+a047);
+  a047=(a060*a005);
+  a049=(a049/a054);
+  a133=(a133*a053);
+  a049=(a049-a133);
+  a046=(a046*a049);
+  a047=(a047+a046);
+  a104=(a104-a047);
+  a047=(a034*a107);
+  a046=(a037*a120);
+  a047=(a047-a046);
+  a047=(a047-a009);
+  a009=(a062*a047);
+  a055=(a055/a054);
+  a135=(a135*a053);
+  a055=(a055-a135);
+  a061=(a061*a055);
+  a009=(a009+a061);
+  a104=(a104+a009);
+  a009=(a045*a107);
+  a061=(a037*a116);
+  a009=(a009+a061);
+  a009=(a009-a027);
+  a027=(a064*a009);
+  a056=(a056/a054);
+  a136=(a136*a053);
+  a056=(a056-a136);
+  a063=(a063*a056);
+  a027=(a027+a063);
+  a104=(a104+a027);
+  a027=(a060*a104);
+  a063=(a059*a049);
+  a027=(a027+a063);
+  a005=(a005+a027);
+  a027=(a005/a067);
+  a058=(a058*a104);
+  a026=(a059*a026);
+  a058=(a058+a026);
+  a044=(a044-a058);
+  a066=(a066*a044);
+  a065=(a065*a005);
+  a066=(a066+a065);
+  a065=(a062*a104);
+  a005=(a059*a055);
+  a065=(a065+a005);
+  a047=(a047-a065);
+  a068=(a068*a047);
+  a066=(a066+a068);
+  a068=(a064*a104);
+  a065=(a059*a056);
+  a068=(a068+a065);
+  a009=(a009-a068);
+  a069=(a069*a009);
+  a066=(a066+a069);
+  a066=(a066/a041);
+  a137=(a137*a066);
+  a027=(a027-a137);
+  a027=(a085*a027);
+  a137=(a073*a030);
+  a077=(a077*a011);
+  a041=(a015*a077);
+  a069=(a080*a087);
+  a041=(a041-a069);
+  a137=(a137+a041);
+  a041=(a082*a030);
+  a041=(a084*a041);
+  a069=(a011+a011);
+  a069=(a069*a012);
+  a083=(a083*a069);
+  a041=(a041-a083);
+  a137=(a137+a041);
+  a088=(a088*a030);
+  a088=(a011*a088);
+  a089=(a089*a012);
+  a088=(a088-a089);
+  a137=(a137+a088);
+  a070=(a070*a137);
+  a027=(a027+a070);
+  a047=(a047/a067);
+  a095=(a095*a066);
+  a047=(a047-a095);
+  a047=(a093*a047);
+  a073=(a073*a087);
+  a040=(a040*a077);
+  a080=(a080*a030);
+  a040=(a040+a080);
+  a073=(a073+a040);
+  a082=(a082*a069);
+  a082=(a015*a082);
+  a096=(a096*a087);
+  a082=(a082+a096);
+  a073=(a073+a082);
+  a097=(a097*a012);
+  a015=(a015*a097);
+  a098=(a098*a087);
+  a015=(a015+a098);
+  a073=(a073-a015);
+  a091=(a091*a073);
+  a047=(a047+a091);
+  a027=(a027+a047);
+  a009=(a009/a067);
+  a132=(a132*a066);
+  a009=(a009-a132);
+  a009=(a002*a009);
+  a076=(a076*a011);
+  a076=(a014*a076);
+  a100=(a100*a013);
+  a076=(a076-a100);
+  a024=(a024*a011);
+  a007=(a007*a030);
+  a024=(a024+a007);
+  a025=(a025*a011);
+  a024=(a024+a025);
+  a076=(a076-a024);
+  a014=(a014*a010);
+  a081=(a081*a014);
+  a084=(a084*a081);
+  a079=(a079*a069);
+  a084=(a084-a079);
+  a076=(a076+a084);
+  a078=(a078*a014);
+  a011=(a011*a078);
+  a008=(a008*a012);
+  a011=(a011-a008);
+  a076=(a076+a011);
+  a099=(a099*a076);
+  a009=(a009+a099);
+  a027=(a027+a009);
+  a027=(a027/a067);
+  a134=(a134*a066);
+  a027=(a027-a134);
+  a022=(a022*a027);
+  a023=(a023+a022);
+  a022=(a021*a137);
+  a134=(a085*a031);
+  a022=(a022-a134);
+  a006=(a002*a006);
+  a028=(a028*a076);
+  a006=(a006+a028);
+  a022=(a022+a006);
+  a023=(a023-a022);
+  a042=(a122*a042);
+  a049=(a085*a049);
+  a060=(a060*a137);
+  a049=(a049+a060);
+  a055=(a093*a055);
+  a062=(a062*a073);
+  a055=(a055+a062);
+  a049=(a049-a055);
+  a056=(a002*a056);
+  a064=(a064*a076);
+  a056=(a056+a064);
+  a049=(a049-a056);
+  a104=(a090*a104);
+  a059=(a059*a027);
+  a104=(a104+a059);
+  a049=(a049+a104);
+  a049=(a049/a054);
+  a106=(a106*a053);
+  a049=(a049-a106);
+  a048=(a048*a049);
+  a042=(a042+a048);
+  a023=(a023-a042);
+  a034=(a034*a073);
+  a093=(a093*a120);
+  a034=(a034-a093);
+  a085=(a085*a113);
+  a038=(a038*a137);
+  a085=(a085+a038);
+  a034=(a034-a085);
+  a002=(a002*a116);
+  a045=(a045*a076);
+  a002=(a002+a045);
+  a034=(a034+a002);
+  a090=(a090*a107);
+  a037=(a037*a027);
+  a090=(a090+a037);
+  a034=(a034+a090);
+  a122=(a122*a125);
+  a050=(a050*a049);
+  a122=(a122+a050);
+  a034=(a034-a122);
+  a034=(a034/a032);
+  a108=(a108*a033);
+  a034=(a034-a108);
+  a021=(a021*a034);
+  a126=(a126*a031);
+  a021=(a021-a126);
+  a023=(a023-a021);
+  a023=(a023/a020);
+  a074=(a074*a039);
+  a023=(a023-a074);
+  if (res[0]!=0) res[0][45]=a023;
+  if (res[0]!=0) res[0][46]=a049;
+  a027=(-a027);
+  if (res[0]!=0) res[0][47]=a027;
+  if (res[0]!=0) res[0][48]=a000;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f19(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "df_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_pos_mass:(x[7],p[12])->(M[3x3]) */
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1][0];
+  a01=arg[1][1];
+  a02=(a00+a01);
+  if (res[0]!=0) res[0][0]=a02;
+  a03=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a03;
+  a04=arg[1][3];
+  a05=(a04*a00);
+  a06=arg[0][2];
+  a07=CLIMB_F(cos)(a06);
+  a08=(a05*a07);
+  a09=arg[1][4];
+  a10=(a09*a01);
+  a11=arg[1][10];
+  a12=arg[0][6];
+  a12=CLIMB_F(sin)(a12);
+  a11=(a11*a12);
+  a12=CLIMB_F(cos)(a11);
+  a13=(a07*a12);
+  a06=CLIMB_F(sin)(a06);
+  a11=CLIMB_F(sin)(a11);
+  a14=(a06*a11);
+  a13=(a13-a14);
+  a13=(a10*a13);
+  a08=(a08-a13);
+  a13=arg[1][2];
+  a14=(a13*a01);
+  a15=(a14*a07);
+  a08=(a08+a15);
+  if (res[0]!=0) res[0][2]=a08;
+  if (res[0]!=0) res[0][3]=a03;
+  if (res[0]!=0) res[0][4]=a02;
+  a05=(a05*a06);
+  a02=(a06*a12);
+  a07=(a07*a11);
+  a02=(a02+a07);
+  a10=(a10*a02);
+  a05=(a05-a10);
+  a14=(a14*a06);
+  a05=(a05+a14);
+  if (res[0]!=0) res[0][5]=a05;
+  if (res[0]!=0) res[0][6]=a08;
+  if (res[0]!=0) res[0][7]=a05;
+  a05=arg[1][5];
+  a08=arg[1][6];
+  a05=(a05+a08);
+  a04=casadi_sq(a04);
+  a04=(a04*a00);
+  a05=(a05+a04);
+  a04=casadi_sq(a09);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=casadi_sq(a13);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=-CLIMB_R(2.);
+  a04=(a04*a09);
+  a04=(a04*a13);
+  a04=(a04*a01);
+  a04=(a04*a12);
+  a05=(a05+a04);
+  if (res[0]!=0) res[0][8]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f20(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_mass_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_mass_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_mass_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_mass_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_mass_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_mass_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_mass_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_mass_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_mass_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_pos_mass_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_mass_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_mass_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_mass_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_mass_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_pos_guards:(x[7],p[12])->(g[5]) */
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40;
+  a00=arg[0][6];
+  a01=CLIMB_F(sin)(a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a02=arg[1][11];
+  a03=arg[1][0];
+  a04=arg[1][1];
+  a05=(a03+a04);
+  a06=CLIMB_R(1.);
+  a07=casadi_sq(a05);
+  a07=(a06+a07);
+  a08=arg[1][3];
+  a09=(a08*a03);
+  a10=arg[0][2];
+  a11=CLIMB_F(cos)(a10);
+  a12=(a09*a11);
+  a13=arg[1][4];
+  a14=(a13*a04);
+  a15=arg[1][10];
+  a16=(a15*a01);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a11*a17);
+  a10=CLIMB_F(sin)(a10);
+  a16=CLIMB_F(sin)(a16);
+  a19=(a10*a16);
+  a18=(a18-a19);
+  a19=(a14*a18);
+  a12=(a12-a19);
+  a19=arg[1][2];
+  a20=(a19*a04);
+  a21=(a20*a11);
+  a12=(a12+a21);
+  a21=casadi_sq(a12);
+  a07=(a07+a21);
+  a07=CLIMB_F(sqrt)(a07);
+  a21=(a05/a07);
+  a22=(a21/a07);
+  a23=casadi_sq(a22);
+  a24=casadi_sq(a21);
+  a06=(a06-a24);
+  a24=casadi_sq(a06);
+  a23=(a23+a24);
+  a24=casadi_sq(a02);
+  a23=(a23+a24);
+  a24=(a12/a07);
+  a25=(a21*a24);
+  a26=casadi_sq(a25);
+  a23=(a23+a26);
+  a23=CLIMB_F(sqrt)(a23);
+  a02=(a02/a23);
+  a26=arg[1][8];
+  a27=(a26*a03);
+  a28=(a26*a04);
+  a27=(a27+a28);
+  a28=arg[0][5];
+  a29=casadi_sq(a28);
+  a30=(a09*a29);
+  a31=(a30*a11);
+  a27=(a27+a31);
+  a31=(a14*a29);
+  a32=(a31*a18);
+  a27=(a27-a32);
+  a29=(a20*a29);
+  a32=(a29*a11);
+  a27=(a27+a32);
+  a32=(a15*a13);
+  a33=(a32*a04);
+  a34=arg[1][9];
+  a35=casadi_sq(a34);
+  a33=(a33*a35);
+  a33=(a33*a01);
+  a36=(a10*a17);
+  a11=(a11*a16);
+  a36=(a36+a11);
+  a11=(a33*a36);
+  a27=(a27+a11);
+  a11=casadi_sq(a15);
+  a11=(a11*a13);
+  a37=(a11*a04);
+  a37=(a37*a35);
+  a00=CLIMB_F(cos)(a00);
+  a38=casadi_sq(a00);
+  a39=(a37*a38);
+  a39=(a39*a18);
+  a27=(a27-a39);
+  a39=-CLIMB_R(2.);
+  a40=(a39*a15);
+  a40=(a40*a13);
+  a40=(a40*a04);
+  a40=(a40*a34);
+  a40=(a40*a28);
+  a40=(a40*a00);
+  a40=(a40*a18);
+  a27=(a27+a40);
+  a40=(a02*a27);
+  a06=(a06/a23);
+  a31=(a31*a36);
+  a30=(a30*a10);
+  a31=(a31-a30);
+  a29=(a29*a10);
+  a31=(a31-a29);
+  a33=(a33*a18);
+  a31=(a31+a33);
+  a37=(a37*a36);
+  a37=(a37*a38);
+  a31=(a31+a37);
+  a37=CLIMB_R(2.);
+  a37=(a37*a15);
+  a37=(a37*a13);
+  a33=(a37*a04);
+  a33=(a33*a34);
+  a33=(a33*a28);
+  a33=(a33*a36);
+  a33=(a33*a00);
+  a31=(a31+a33);
+  a33=(a06*a31);
+  a40=(a40-a33);
+  a25=(a25/a23);
+  a33=(a08*a26);
+  a33=(a33*a03);
+  a33=(a33*a10);
+  a18=arg[1][6];
+  a29=(a15*a18);
+  a29=(a29*a35);
+  a29=(a29*a01);
+  a33=(a33-a29);
+  a29=(a13*a26);
+  a29=(a29*a04);
+  a29=(a29*a36);
+  a33=(a33-a29);
+  a26=(a26*a19);
+  a26=(a26*a04);
+  a26=(a26*a10);
+  a33=(a33+a26);
+  a26=casadi_sq(a13);
+  a15=(a15*a26);
+  a15=(a15*a04);
+  a15=(a15*a35);
+  a15=(a15*a01);
+  a33=(a33-a15);
+  a32=(a32*a19);
+  a32=(a32*a04);
+  a32=(a32*a35);
+  a32=(a32*a01);
+  a32=(a32*a17);
+  a33=(a33+a32);
+  a11=(a11*a19);
+  a11=(a11*a04);
+  a11=(a11*a35);
+  a11=(a11*a16);
+  a11=(a11*a38);
+  a33=(a33+a11);
+  a37=(a37*a19);
+  a37=(a37*a04);
+  a37=(a37*a34);
+  a37=(a37*a28);
+  a37=(a37*a16);
+  a37=(a37*a00);
+  a33=(a33+a37);
+  a37=(a25*a33);
+  a40=(a40+a37);
+  a37=(a12*a21);
+  a00=arg[1][5];
+  a00=(a00+a18);
+  a08=casadi_sq(a08);
+  a08=(a08*a03);
+  a00=(a00+a08);
+  a26=(a26*a04);
+  a00=(a00+a26);
+  a26=casadi_sq(a19);
+  a26=(a26*a04);
+  a00=(a00+a26);
+  a39=(a39*a13);
+  a39=(a39*a19);
+  a39=(a39*a04);
+  a39=(a39*a17);
+  a00=(a00+a39);
+  a39=(a00*a24);
+  a37=(a37+a39);
+  a39=(a37/a07);
+  a22=(a22/a23);
+  a17=(a39*a22);
+  a04=(a37*a21);
+  a12=(a12-a04);
+  a04=(a12*a06);
+  a17=(a17+a04);
+  a09=(a09*a10);
+  a14=(a14*a36);
+  a09=(a09-a14);
+  a20=(a20*a10);
+  a09=(a09+a20);
+  a20=(a09*a02);
+  a17=(a17-a20);
+  a37=(a37*a24);
+  a00=(a00-a37);
+  a37=(a00*a25);
+  a17=(a17-a37);
+  a37=(a17*a06);
+  a12=(a12-a37);
+  a37=(a17*a22);
+  a37=(a37-a39);
+  a39=(a09*a24);
+  a07=(a39/a07);
+  a20=(a07*a22);
+  a21=(a39*a21);
+  a10=(a21*a06);
+  a20=(a20-a10);
+  a10=(a05*a02);
+  a20=(a20-a10);
+  a39=(a39*a24);
+  a39=(a09-a39);
+  a24=(a39*a25);
+  a20=(a20-a24);
+  a22=(a20*a22);
+  a22=(a22-a07);
+  a07=casadi_sq(a22);
+  a06=(a20*a06);
+  a21=(a21+a06);
+  a06=casadi_sq(a21);
+  a07=(a07+a06);
+  a06=(a20*a02);
+  a05=(a05+a06);
+  a06=casadi_sq(a05);
+  a07=(a07+a06);
+  a06=(a20*a25);
+  a39=(a39+a06);
+  a06=casadi_sq(a39);
+  a07=(a07+a06);
+  a07=CLIMB_F(sqrt)(a07);
+  a22=(a22/a07);
+  a06=(a37*a22);
+  a21=(a21/a07);
+  a24=(a12*a21);
+  a06=(a06-a24);
+  a02=(a17*a02);
+  a09=(a09+a02);
+  a05=(a05/a07);
+  a02=(a09*a05);
+  a06=(a06+a02);
+  a25=(a17*a25);
+  a00=(a00+a25);
+  a39=(a39/a07);
+  a25=(a00*a39);
+  a06=(a06+a25);
+  a25=(a06*a21);
+  a12=(a12+a25);
+  a22=(a06*a22);
+  a37=(a37-a22);
+  a37=casadi_sq(a37);
+  a22=casadi_sq(a12);
+  a37=(a37+a22);
+  a22=(a06*a05);
+  a09=(a09-a22);
+  a22=casadi_sq(a09);
+  a37=(a37+a22);
+  a22=(a06*a39);
+  a00=(a00-a22);
+  a22=casadi_sq(a00);
+  a37=(a37+a22);
+  a37=CLIMB_F(sqrt)(a37);
+  a12=(a12/a37);
+  a12=(a12*a31);
+  a09=(a09/a37);
+  a09=(a09*a27);
+  a12=(a12+a09);
+  a00=(a00/a37);
+  a00=(a00*a33);
+  a12=(a12+a00);
+  a12=(a12/a37);
+  a17=(a17*a12);
+  a40=(a40+a17);
+  a21=(a21*a31);
+  a05=(a05*a27);
+  a21=(a21-a05);
+  a39=(a39*a33);
+  a21=(a21-a39);
+  a06=(a06*a12);
+  a21=(a21+a06);
+  a21=(a21/a07);
+  a20=(a20*a21);
+  a40=(a40-a20);
+  a40=(a40/a23);
+  if (res[0]!=0) res[0][1]=a40;
+  a40=arg[0][4];
+  if (res[0]!=0) res[0][2]=a40;
+  if (res[0]!=0) res[0][3]=a40;
+  if (res[0]!=0) res[0][4]=a40;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f21(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_guards_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_guards_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_guards_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_guards_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_guards_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_guards_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_guards_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_guards_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_guards_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_pos_guards_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_guards_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_guards_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_guards_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_guards_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_guards_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_guards_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_pos_fg:(x[8],pc[36])->(xdot[8],g[5]) */
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39;
+  a00=arg[0][3];
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][4];
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[0][5];
+  if (res[0]!=0) res[0][2]=a01;
+  a02=arg[1][12];
+  a03=arg[0][2];
+  a04=CLIMB_F(cos)(a03);
+  a05=(a02*a04);
+  a06=arg[1][13];
+  a07=arg[1][10];
+  a08=arg[0][6];
+  a09=CLIMB_F(sin)(a08);
+  a07=(a07*a09);
+  a10=CLIMB_F(cos)(a07);
+  a11=(a04*a10);
+  a03=CLIMB_F(sin)(a03);
+  a07=CLIMB_F(sin)(a07);
+  a12=(a03*a07);
+  a11=(a11-a12);
+  a12=(a06*a11);
+  a05=(a05-a12);
+  a12=arg[1][14];
+  a13=(a12*a04);
+  a05=(a05+a13);
+  a13=arg[1][15];
+  a14=arg[1][16];
+  a15=casadi_sq(a05);
+  a14=(a14+a15);
+  a14=CLIMB_F(sqrt)(a14);
+  a15=(a13/a14);
+  a16=(a05*a15);
+  a17=arg[1][18];
+  a18=arg[1][19];
+  a18=(a18*a10);
+  a17=(a17+a18);
+  a18=(a05/a14);
+  a19=(a17*a18);
+  a16=(a16+a19);
+  a19=(a16*a15);
+  a05=(a05-a19);
+  a19=(a16/a14);
+  a20=(a15/a14);
+  a21=casadi_sq(a20);
+  a22=CLIMB_R(1.);
+  a23=casadi_sq(a15);
+  a22=(a22-a23);
+  a23=casadi_sq(a22);
+  a21=(a21+a23);
+  a23=arg[1][20];
+  a21=(a21+a23);
+  a23=(a15*a18);
+  a24=casadi_sq(a23);
+  a21=(a21+a24);
+  a21=CLIMB_F(sqrt)(a21);
+  a20=(a20/a21);
+  a24=(a19*a20);
+  a22=(a22/a21);
+  a25=(a05*a22);
+  a24=(a24+a25);
+  a25=(a02*a03);
+  a26=(a03*a10);
+  a27=(a04*a07);
+  a26=(a26+a27);
+  a27=(a06*a26);
+  a25=(a25-a27);
+  a27=(a12*a03);
+  a25=(a25+a27);
+  a27=arg[1][11];
+  a27=(a27/a21);
+  a28=(a25*a27);
+  a24=(a24-a28);
+  a28=(a16*a18);
+  a17=(a17-a28);
+  a23=(a23/a21);
+  a28=(a17*a23);
+  a24=(a24-a28);
+  a28=(a24*a22);
+  a05=(a05-a28);
+  a28=(a24*a20);
+  a28=(a28-a19);
+  a19=(a25*a18);
+  a29=(a19/a14);
+  a30=(a29*a20);
+  a31=(a19*a15);
+  a32=(a31*a22);
+  a30=(a30-a32);
+  a32=(a13*a27);
+  a30=(a30-a32);
+  a32=(a19*a18);
+  a32=(a25-a32);
+  a33=(a32*a23);
+  a30=(a30-a33);
+  a20=(a30*a20);
+  a20=(a20-a29);
+  a29=casadi_sq(a20);
+  a33=(a30*a22);
+  a31=(a31+a33);
+  a33=casadi_sq(a31);
+  a29=(a29+a33);
+  a33=(a30*a27);
+  a13=(a13+a33);
+  a33=casadi_sq(a13);
+  a29=(a29+a33);
+  a33=(a30*a23);
+  a32=(a32+a33);
+  a33=casadi_sq(a32);
+  a29=(a29+a33);
+  a29=CLIMB_F(sqrt)(a29);
+  a20=(a20/a29);
+  a33=(a28*a20);
+  a31=(a31/a29);
+  a34=(a05*a31);
+  a33=(a33-a34);
+  a34=(a24*a27);
+  a25=(a25+a34);
+  a13=(a13/a29);
+  a34=(a25*a13);
+  a33=(a33+a34);
+  a34=(a24*a23);
+  a17=(a17+a34);
+  a32=(a32/a29);
+  a34=(a17*a32);
+  a33=(a33+a34);
+  a34=(a33*a31);
+  a05=(a05+a34);
+  a20=(a33*a20);
+  a28=(a28-a20);
+  a28=casadi_sq(a28);
+  a20=casadi_sq(a05);
+  a28=(a28+a20);
+  a20=(a33*a13);
+  a25=(a25-a20);
+  a20=casadi_sq(a25);
+  a28=(a28+a20);
+  a20=(a33*a32);
+  a17=(a17-a20);
+  a20=casadi_sq(a17);
+  a28=(a28+a20);
+  a28=CLIMB_F(sqrt)(a28);
+  a05=(a05/a28);
+  a20=casadi_sq(a01);
+  a34=(a06*a20);
+  a35=(a34*a26);
+  a02=(a02*a20);
+  a36=(a02*a03);
+  a35=(a35-a36);
+  a12=(a12*a20);
+  a36=(a12*a03);
+  a35=(a35-a36);
+  a36=arg[1][21];
+  a36=(a36*a09);
+  a37=(a36*a11);
+  a35=(a35+a37);
+  a37=arg[1][22];
+  a38=(a37*a26);
+  a08=CLIMB_F(cos)(a08);
+  a39=casadi_sq(a08);
+  a38=(a38*a39);
+  a35=(a35+a38);
+  a38=arg[1][23];
+  a38=(a38*a01);
+  a38=(a38*a26);
+  a38=(a38*a08);
+  a35=(a35+a38);
+  a05=(a05*a35);
+  a25=(a25/a28);
+  a38=arg[1][24];
+  a02=(a02*a04);
+  a38=(a38+a02);
+  a34=(a34*a11);
+  a38=(a38-a34);
+  a12=(a12*a04);
+  a38=(a38+a12);
+  a36=(a36*a26);
+  a38=(a38+a36);
+  a37=(a37*a39);
+  a37=(a37*a11);
+  a38=(a38-a37);
+  a37=arg[1][25];
+  a37=(a37*a01);
+  a37=(a37*a08);
+  a37=(a37*a11);
+  a38=(a38+a37);
+  a25=(a25*a38);
+  a05=(a05+a25);
+  a17=(a17/a28);
+  a25=arg[1][26];
+  a25=(a25*a03);
+  a37=arg[1][27];
+  a37=(a37*a09);
+  a25=(a25-a37);
+  a36=arg[1][28];
+  a36=(a36*a26);
+  a25=(a25-a36);
+  a12=arg[1][29];
+  a12=(a12*a03);
+  a25=(a25+a12);
+  a12=arg[1][30];
+  a12=(a12*a09);
+  a25=(a25-a12);
+  a03=arg[1][31];
+  a03=(a03*a09);
+  a03=(a03*a10);
+  a25=(a25+a03);
+  a03=arg[1][32];
+  a03=(a03*a07);
+  a03=(a03*a39);
+  a25=(a25+a03);
+  a03=arg[1][33];
+  a03=(a03*a01);
+  a03=(a03*a07);
+  a03=(a03*a08);
+  a25=(a25+a03);
+  a17=(a17*a25);
+  a05=(a05+a17);
+  a05=(a05/a28);
+  a16=(a16*a05);
+  a28=(a15*a35);
+  a18=(a18*a25);
+  a28=(a28+a18);
+  a16=(a16-a28);
+  a31=(a31*a35);
+  a13=(a13*a38);
+  a31=(a31-a13);
+  a32=(a32*a25);
+  a31=(a31-a32);
+  a33=(a33*a05);
+  a31=(a31+a33);
+  a31=(a31/a29);
+  a19=(a19*a31);
+  a16=(a16-a19);
+  a27=(a27*a38);
+  a22=(a22*a35);
+  a27=(a27-a22);
+  a23=(a23*a25);
+  a27=(a27+a23);
+  a24=(a24*a05);
+  a27=(a27+a24);
+  a30=(a30*a31);
+  a27=(a27-a30);
+  a27=(a27/a21);
+  a15=(a15*a27);
+  a16=(a16-a15);
+  a16=(a16/a14);
+  if (res[0]!=0) res[0][3]=a16;
+  if (res[0]!=0) res[0][4]=a31;
+  a14=(-a05);
+  if (res[0]!=0) res[0][5]=a14;
+  a14=arg[1][9];
+  if (res[0]!=0) res[0][6]=a14;
+  a14=arg[1][34];
+  a15=(a14*a05);
+  a15=(a15*a10);
+  a10=arg[1][6];
+  a10=(a10*a05);
+  a21=arg[1][17];
+  a21=(a21*a05);
+  a10=(a10+a21);
+  a10=(a10+a37);
+  a10=(a10+a36);
+  a16=(a06*a16);
+  a16=(a16*a11);
+  a10=(a10+a16);
+  a06=(a06*a31);
+  a06=(a06*a26);
+  a10=(a10+a06);
+  a10=(a10+a12);
+  a15=(a15-a10);
+  a14=(a14*a20);
+  a14=(a14*a07);
+  a15=(a15-a14);
+  a14=arg[1][35];
+  a14=(a14*a08);
+  a15=(a15*a14);
+  if (res[0]!=0) res[0][7]=a15;
+  if (res[1]!=0) res[1][0]=a09;
+  if (res[1]!=0) res[1][1]=a27;
+  if (res[1]!=0) res[1][2]=a00;
+  if (res[1]!=0) res[1][3]=a00;
+  if (res[1]!=0) res[1][4]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f22(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_fg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_fg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_fg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_fg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_fg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_fg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_fg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_fg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_fg_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_pos_fg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_fg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "pc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_fg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    case 1: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_fg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s13;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_fg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_pos_times:(p[12])->(ts_tmax[2]) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0][9];
+  a1=(CLIMB_R(1.)/a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a1=CLIMB_R(60.);
+  a1=(a1/a0);
+  if (res[0]!=0) res[0][1]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f23(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_times_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_times_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_times_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_times_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_times_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_times_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_times_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_times_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_times_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_pos_times_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_times_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_times_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "ts_tmax";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_times_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_times_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_times_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_times_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_pos_contact:(x[7],p[12])->(nt[2]) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41;
+  a00=arg[1][11];
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=CLIMB_R(1.);
+  a05=casadi_sq(a03);
+  a05=(a04+a05);
+  a06=arg[1][3];
+  a07=(a06*a01);
+  a08=arg[0][2];
+  a09=CLIMB_F(cos)(a08);
+  a10=(a07*a09);
+  a11=arg[1][4];
+  a12=(a11*a02);
+  a13=arg[1][10];
+  a14=arg[0][6];
+  a15=CLIMB_F(sin)(a14);
+  a16=(a13*a15);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a09*a17);
+  a08=CLIMB_F(sin)(a08);
+  a16=CLIMB_F(sin)(a16);
+  a19=(a08*a16);
+  a18=(a18-a19);
+  a19=(a12*a18);
+  a10=(a10-a19);
+  a19=arg[1][2];
+  a20=(a19*a02);
+  a21=(a20*a09);
+  a10=(a10+a21);
+  a21=casadi_sq(a10);
+  a05=(a05+a21);
+  a05=CLIMB_F(sqrt)(a05);
+  a21=(a03/a05);
+  a22=(a21/a05);
+  a23=casadi_sq(a22);
+  a24=casadi_sq(a21);
+  a04=(a04-a24);
+  a24=casadi_sq(a04);
+  a23=(a23+a24);
+  a24=casadi_sq(a00);
+  a23=(a23+a24);
+  a24=(a10/a05);
+  a25=(a21*a24);
+  a26=casadi_sq(a25);
+  a23=(a23+a26);
+  a23=CLIMB_F(sqrt)(a23);
+  a26=(a00/a23);
+  a27=arg[1][8];
+  a28=(a27*a01);
+  a29=(a27*a02);
+  a28=(a28+a29);
+  a29=arg[0][5];
+  a30=casadi_sq(a29);
+  a31=(a07*a30);
+  a32=(a31*a09);
+  a28=(a28+a32);
+  a32=(a12*a30);
+  a33=(a32*a18);
+  a28=(a28-a33);
+  a30=(a20*a30);
+  a33=(a30*a09);
+  a28=(a28+a33);
+  a33=(a13*a11);
+  a34=(a33*a02);
+  a35=arg[1][9];
+  a36=casadi_sq(a35);
+  a34=(a34*a36);
+  a34=(a34*a15);
+  a37=(a08*a17);
+  a09=(a09*a16);
+  a37=(a37+a09);
+  a09=(a34*a37);
+  a28=(a28+a09);
+  a09=casadi_sq(a13);
+  a09=(a09*a11);
+  a38=(a09*a02);
+  a38=(a38*a36);
+  a14=CLIMB_F(cos)(a14);
+  a39=casadi_sq(a14);
+  a40=(a38*a39);
+  a40=(a40*a18);
+  a28=(a28-a40);
+  a40=-CLIMB_R(2.);
+  a41=(a40*a13);
+  a41=(a41*a11);
+  a41=(a41*a02);
+  a41=(a41*a35);
+  a41=(a41*a29);
+  a41=(a41*a14);
+  a41=(a41*a18);
+  a28=(a28+a41);
+  a41=(a26*a28);
+  a04=(a04/a23);
+  a32=(a32*a37);
+  a31=(a31*a08);
+  a32=(a32-a31);
+  a30=(a30*a08);
+  a32=(a32-a30);
+  a34=(a34*a18);
+  a32=(a32+a34);
+  a38=(a38*a37);
+  a38=(a38*a39);
+  a32=(a32+a38);
+  a38=CLIMB_R(2.);
+  a38=(a38*a13);
+  a38=(a38*a11);
+  a34=(a38*a02);
+  a34=(a34*a35);
+  a34=(a34*a29);
+  a34=(a34*a37);
+  a34=(a34*a14);
+  a32=(a32+a34);
+  a34=(a04*a32);
+  a41=(a41-a34);
+  a25=(a25/a23);
+  a34=(a06*a27);
+  a34=(a34*a01);
+  a34=(a34*a08);
+  a18=arg[1][6];
+  a30=(a13*a18);
+  a30=(a30*a36);
+  a30=(a30*a15);
+  a34=(a34-a30);
+  a30=(a11*a27);
+  a30=(a30*a02);
+  a30=(a30*a37);
+  a34=(a34-a30);
+  a27=(a27*a19);
+  a27=(a27*a02);
+  a27=(a27*a08);
+  a34=(a34+a27);
+  a27=casadi_sq(a11);
+  a13=(a13*a27);
+  a13=(a13*a02);
+  a13=(a13*a36);
+  a13=(a13*a15);
+  a34=(a34-a13);
+  a33=(a33*a19);
+  a33=(a33*a02);
+  a33=(a33*a36);
+  a33=(a33*a15);
+  a33=(a33*a17);
+  a34=(a34+a33);
+  a09=(a09*a19);
+  a09=(a09*a02);
+  a09=(a09*a36);
+  a09=(a09*a16);
+  a09=(a09*a39);
+  a34=(a34+a09);
+  a38=(a38*a19);
+  a38=(a38*a02);
+  a38=(a38*a35);
+  a38=(a38*a29);
+  a38=(a38*a16);
+  a38=(a38*a14);
+  a34=(a34+a38);
+  a38=(a25*a34);
+  a41=(a41+a38);
+  a38=(a10*a21);
+  a14=arg[1][5];
+  a14=(a14+a18);
+  a06=casadi_sq(a06);
+  a06=(a06*a01);
+  a14=(a14+a06);
+  a27=(a27*a02);
+  a14=(a14+a27);
+  a27=casadi_sq(a19);
+  a27=(a27*a02);
+  a14=(a14+a27);
+  a40=(a40*a11);
+  a40=(a40*a19);
+  a40=(a40*a02);
+  a40=(a40*a17);
+  a14=(a14+a40);
+  a40=(a14*a24);
+  a38=(a38+a40);
+  a40=(a38/a05);
+  a22=(a22/a23);
+  a17=(a40*a22);
+  a02=(a38*a21);
+  a10=(a10-a02);
+  a02=(a10*a04);
+  a17=(a17+a02);
+  a07=(a07*a08);
+  a12=(a12*a37);
+  a07=(a07-a12);
+  a20=(a20*a08);
+  a07=(a07+a20);
+  a20=(a07*a26);
+  a17=(a17-a20);
+  a38=(a38*a24);
+  a14=(a14-a38);
+  a38=(a14*a25);
+  a17=(a17-a38);
+  a38=(a17*a04);
+  a10=(a10-a38);
+  a38=(a17*a22);
+  a38=(a38-a40);
+  a40=(a07*a24);
+  a05=(a40/a05);
+  a20=(a05*a22);
+  a21=(a40*a21);
+  a08=(a21*a04);
+  a20=(a20-a08);
+  a08=(a03*a26);
+  a20=(a20-a08);
+  a40=(a40*a24);
+  a40=(a07-a40);
+  a24=(a40*a25);
+  a20=(a20-a24);
+  a22=(a20*a22);
+  a22=(a22-a05);
+  a05=casadi_sq(a22);
+  a04=(a20*a04);
+  a21=(a21+a04);
+  a04=casadi_sq(a21);
+  a05=(a05+a04);
+  a04=(a20*a26);
+  a03=(a03+a04);
+  a04=casadi_sq(a03);
+  a05=(a05+a04);
+  a04=(a20*a25);
+  a40=(a40+a04);
+  a04=casadi_sq(a40);
+  a05=(a05+a04);
+  a05=CLIMB_F(sqrt)(a05);
+  a22=(a22/a05);
+  a04=(a38*a22);
+  a21=(a21/a05);
+  a24=(a10*a21);
+  a04=(a04-a24);
+  a26=(a17*a26);
+  a07=(a07+a26);
+  a03=(a03/a05);
+  a26=(a07*a03);
+  a04=(a04+a26);
+  a25=(a17*a25);
+  a14=(a14+a25);
+  a40=(a40/a05);
+  a25=(a14*a40);
+  a04=(a04+a25);
+  a25=(a04*a21);
+  a10=(a10+a25);
+  a22=(a04*a22);
+  a38=(a38-a22);
+  a38=casadi_sq(a38);
+  a22=casadi_sq(a10);
+  a38=(a38+a22);
+  a22=(a04*a03);
+  a07=(a07-a22);
+  a22=casadi_sq(a07);
+  a38=(a38+a22);
+  a22=(a04*a40);
+  a14=(a14-a22);
+  a22=casadi_sq(a14);
+  a38=(a38+a22);
+  a38=CLIMB_F(sqrt)(a38);
+  a10=(a10/a38);
+  a10=(a10*a32);
+  a07=(a07/a38);
+  a07=(a07*a28);
+  a10=(a10+a07);
+  a14=(a14/a38);
+  a14=(a14*a34);
+  a10=(a10+a14);
+  a10=(a10/a38);
+  a17=(a17*a10);
+  a41=(a41+a17);
+  a21=(a21*a32);
+  a03=(a03*a28);
+  a21=(a21-a03);
+  a40=(a40*a34);
+  a21=(a21-a40);
+  a04=(a04*a10);
+  a21=(a21+a04);
+  a21=(a21/a05);
+  a20=(a20*a21);
+  a41=(a41-a20);
+  a41=(a41/a23);
+  if (res[0]!=0) res[0][0]=a41;
+  a00=(a00*a41);
+  a00=(-a00);
+  if (res[0]!=0) res[0][1]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f24(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_contact_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_contact_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_contact_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_contact_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_contact_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_contact_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_contact_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_contact_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_contact_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_pos_contact_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_contact_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_contact_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "nt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_contact_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_contact_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_contact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_contact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_pos_enabled:(x[7],p[12])->(enabled[5]) */
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[1][3];
+  a01=arg[1][0];
+  a02=(a00*a01);
+  a03=arg[0][2];
+  a04=CLIMB_F(cos)(a03);
+  a05=(a02*a04);
+  a06=arg[1][4];
+  a07=arg[1][1];
+  a08=(a06*a07);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a12=(a09*a11);
+  a13=CLIMB_F(cos)(a12);
+  a14=(a04*a13);
+  a03=CLIMB_F(sin)(a03);
+  a12=CLIMB_F(sin)(a12);
+  a15=(a03*a12);
+  a14=(a14-a15);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1][2];
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1][8];
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a18=(a18*a03);
+  a19=arg[1][6];
+  a20=(a09*a19);
+  a21=arg[1][9];
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a23=(a03*a13);
+  a24=(a04*a12);
+  a23=(a23+a24);
+  a20=(a20*a23);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a24=(a09*a20);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a18=(a18-a24);
+  a24=(a09*a06);
+  a25=(a24*a15);
+  a25=(a25*a07);
+  a25=(a25*a22);
+  a25=(a25*a11);
+  a25=(a25*a13);
+  a18=(a18+a25);
+  a25=casadi_sq(a09);
+  a25=(a25*a06);
+  a26=(a25*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a26=(a26*a12);
+  a10=CLIMB_F(cos)(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=CLIMB_R(2.);
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0][5];
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1][5];
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-CLIMB_R(2.);
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a13);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a13=(a00*a23);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a13=(a13-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a13=(a13-a19);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a11=(a24*a14);
+  a13=(a13+a11);
+  a25=(a25*a07);
+  a25=(a25*a22);
+  a22=(a25*a23);
+  a22=(a22*a27);
+  a13=(a13+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a23);
+  a26=(a26*a10);
+  a13=(a13+a26);
+  a05=(a05-a13);
+  a02=(a02*a03);
+  a08=(a08*a23);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a24=(a24*a23);
+  a01=(a01+a24);
+  a25=(a25*a27);
+  a25=(a25*a14);
+  a01=(a01-a25);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1][11];
+  a02=(a02/a01);
+  a01=(a05-a02);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=(a05+a02);
+  a01=(-a01);
+  a02=(a02-a05);
+  a01=casadi_fmin(a01,a02);
+  if (res[0]!=0) res[0][3]=a01;
+  a01=(-a01);
+  a01=casadi_fmin(a01,a02);
+  if (res[0]!=0) res[0][4]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f25(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "enabled";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_neg_pre:(p[12])->(c[24]) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0][3];
+  a01=arg[0][0];
+  a02=(a00*a01);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[0][4];
+  a03=arg[0][1];
+  a04=(a02*a03);
+  if (res[0]!=0) res[0][1]=a04;
+  a04=arg[0][2];
+  a05=(a04*a03);
+  if (res[0]!=0) res[0][2]=a05;
+  a05=(a01+a03);
+  if (res[0]!=0) res[0][3]=a05;
+  a06=CLIMB_R(1.);
+  a05=casadi_sq(a05);
+  a06=(a06+a05);
+  if (res[0]!=0) res[0][4]=a06;
+  a06=casadi_sq(a02);
+  a05=(a06*a03);
+  if (res[0]!=0) res[0][5]=a05;
+  a07=arg[0][5];
+  a08=arg[0][6];
+  a07=(a07+a08);
+  a09=casadi_sq(a00);
+  a09=(a09*a01);
+  a07=(a07+a09);
+  a07=(a07+a05);
+  a05=casadi_sq(a04);
+  a05=(a05*a03);
+  a07=(a07+a05);
+  if (res[0]!=0) res[0][6]=a07;
+  a07=-CLIMB_R(2.);
+  a05=(a07*a02);
+  a05=(a05*a04);
+  a05=(a05*a03);
+  if (res[0]!=0) res[0][7]=a05;
+  a05=arg[0][11];
+  a05=casadi_sq(a05);
+  if (res[0]!=0) res[0][8]=a05;
+  a05=arg[0][10];
+  a09=(a05*a02);
+  a10=(a09*a03);
+  a11=arg[0][9];
+  a12=casadi_sq(a11);
+  a10=(a10*a12);
+  if (res[0]!=0) res[0][9]=a10;
+  a10=casadi_sq(a05);
+  a10=(a10*a02);
+  a13=(a10*a03);
+  a13=(a13*a12);
+  if (res[0]!=0) res[0][10]=a13;
+  a13=CLIMB_R(2.);
+  a13=(a13*a05);
+  a13=(a13*a02);
+  a14=(a13*a03);
+  a14=(a14*a11);
+  if (res[0]!=0) res[0][11]=a14;
+  a14=arg[0][8];
+  a15=(a14*a01);
+  a16=(a14*a03);
+  a15=(a15+a16);
+  if (res[0]!=0) res[0][12]=a15;
+  a07=(a07*a05);
+  a07=(a07*a02);
+  a07=(a07*a03);
+  a07=(a07*a11);
+  if (res[0]!=0) res[0][13]=a07;
+  a00=(a00*a14);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][14]=a00;
+  a08=(a05*a08);
+  a08=(a08*a12);
+  if (res[0]!=0) res[0][15]=a08;
+  a08=(a02*a14);
+  a08=(a08*a03);
+  if (res[0]!=0) res[0][16]=a08;
+  a14=(a14*a04);
+  a14=(a14*a03);
+  if (res[0]!=0) res[0][17]=a14;
+  a06=(a05*a06);
+  a06=(a06*a03);
+  a06=(a06*a12);
+  if (res[0]!=0) res[0][18]=a06;
+  a09=(a09*a04);
+  a09=(a09*a03);
+  a09=(a09*a12);
+  if (res[0]!=0) res[0][19]=a09;
+  a10=(a10*a04);
+  a10=(a10*a03);
+  a10=(a10*a12);
+  if (res[0]!=0) res[0][20]=a10;
+  a13=(a13*a04);
+  a13=(a13*a03);
+  a13=(a13*a11);
+  if (res[0]!=0) res[0][21]=a13;
+  a02=(a02*a04);
+  a02=(a02*a03);
+  if (res[0]!=0) res[0][22]=a02;
+  a05=(a05*a11);
+  if (res[0]!=0) res[0][23]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f26(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_pre_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_pre_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_pre_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_pre_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_pre_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_pre_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_pre_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_pre_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_pre_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_neg_pre_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_pre_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_pre_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_pre_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_pre_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_neg_f:(x[8],pc[36])->(xdot[8]) */
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38;
+  a00=arg[0][3];
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][4];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][5];
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1][12];
+  a02=arg[0][2];
+  a03=CLIMB_F(cos)(a02);
+  a04=(a01*a03);
+  a05=arg[1][13];
+  a06=arg[1][10];
+  a07=arg[0][6];
+  a08=CLIMB_F(sin)(a07);
+  a06=(a06*a08);
+  a09=CLIMB_F(cos)(a06);
+  a10=(a03*a09);
+  a02=CLIMB_F(sin)(a02);
+  a06=CLIMB_F(sin)(a06);
+  a11=(a02*a06);
+  a10=(a10-a11);
+  a11=(a05*a10);
+  a04=(a04-a11);
+  a11=arg[1][14];
+  a12=(a11*a03);
+  a04=(a04+a12);
+  a12=arg[1][15];
+  a13=arg[1][16];
+  a14=casadi_sq(a04);
+  a13=(a13+a14);
+  a13=CLIMB_F(sqrt)(a13);
+  a14=(a12/a13);
+  a15=(a04*a14);
+  a16=arg[1][18];
+  a17=arg[1][19];
+  a17=(a17*a09);
+  a16=(a16+a17);
+  a17=(a04/a13);
+  a18=(a16*a17);
+  a15=(a15+a18);
+  a18=(a15*a14);
+  a04=(a04-a18);
+  a18=(a15/a13);
+  a19=(a14/a13);
+  a20=casadi_sq(a19);
+  a21=CLIMB_R(1.);
+  a22=casadi_sq(a14);
+  a21=(a21-a22);
+  a22=casadi_sq(a21);
+  a20=(a20+a22);
+  a22=arg[1][20];
+  a20=(a20+a22);
+  a22=(a14*a17);
+  a23=casadi_sq(a22);
+  a20=(a20+a23);
+  a20=CLIMB_F(sqrt)(a20);
+  a19=(a19/a20);
+  a23=(a18*a19);
+  a21=(a21/a20);
+  a24=(a04*a21);
+  a23=(a23+a24);
+  a24=(a01*a02);
+  a25=(a02*a09);
+  a26=(a03*a06);
+  a25=(a25+a26);
+  a26=(a05*a25);
+  a24=(a24-a26);
+  a26=(a11*a02);
+  a24=(a24+a26);
+  a26=arg[1][11];
+  a26=(a26/a20);
+  a27=(a24*a26);
+  a23=(a23+a27);
+  a27=(a15*a17);
+  a16=(a16-a27);
+  a22=(a22/a20);
+  a27=(a16*a22);
+  a23=(a23-a27);
+  a27=(a23*a21);
+  a04=(a04-a27);
+  a27=(a23*a19);
+  a27=(a27-a18);
+  a18=(a24*a17);
+  a28=(a18/a13);
+  a29=(a28*a19);
+  a30=(a18*a14);
+  a31=(a30*a21);
+  a29=(a29-a31);
+  a31=(a12*a26);
+  a29=(a29+a31);
+  a31=(a18*a17);
+  a31=(a24-a31);
+  a32=(a31*a22);
+  a29=(a29-a32);
+  a19=(a29*a19);
+  a19=(a19-a28);
+  a28=casadi_sq(a19);
+  a32=(a29*a21);
+  a30=(a30+a32);
+  a32=casadi_sq(a30);
+  a28=(a28+a32);
+  a32=(a29*a26);
+  a12=(a12-a32);
+  a32=casadi_sq(a12);
+  a28=(a28+a32);
+  a32=(a29*a22);
+  a31=(a31+a32);
+  a32=casadi_sq(a31);
+  a28=(a28+a32);
+  a28=CLIMB_F(sqrt)(a28);
+  a19=(a19/a28);
+  a32=(a27*a19);
+  a30=(a30/a28);
+  a33=(a04*a30);
+  a32=(a32-a33);
+  a33=(a23*a26);
+  a24=(a24-a33);
+  a12=(a12/a28);
+  a33=(a24*a12);
+  a32=(a32+a33);
+  a33=(a23*a22);
+  a16=(a16+a33);
+  a31=(a31/a28);
+  a33=(a16*a31);
+  a32=(a32+a33);
+  a33=(a32*a30);
+  a04=(a04+a33);
+  a19=(a32*a19);
+  a27=(a27-a19);
+  a27=casadi_sq(a27);
+  a19=casadi_sq(a04);
+  a27=(a27+a19);
+  a19=(a32*a12);
+  a24=(a24-a19);
+  a19=casadi_sq(a24);
+  a27=(a27+a19);
+  a19=(a32*a31);
+  a16=(a16-a19);
+  a19=casadi_sq(a16);
+  a27=(a27+a19);
+  a27=CLIMB_F(sqrt)(a27);
+  a04=(a04/a27);
+  a19=casadi_sq(a00);
+  a33=(a05*a19);
+  a34=(a33*a25);
+  a01=(a01*a19);
+  a35=(a01*a02);
+  a34=(a34-a35);
+  a11=(a11*a19);
+  a35=(a11*a02);
+  a34=(a34-a35);
+  a35=arg[1][21];
+  a35=(a35*a08);
+  a36=(a35*a10);
+  a34=(a34+a36);
+  a36=arg[1][22];
+  a37=(a36*a25);
+  a07=CLIMB_F(cos)(a07);
+  a38=casadi_sq(a07);
+  a37=(a37*a38);
+  a34=(a34+a37);
+  a37=arg[1][23];
+  a37=(a37*a00);
+  a37=(a37*a25);
+  a37=(a37*a07);
+  a34=(a34+a37);
+  a04=(a04*a34);
+  a24=(a24/a27);
+  a37=arg[1][24];
+  a01=(a01*a03);
+  a37=(a37+a01);
+  a33=(a33*a10);
+  a37=(a37-a33);
+  a11=(a11*a03);
+  a37=(a37+a11);
+  a35=(a35*a25);
+  a37=(a37+a35);
+  a36=(a36*a38);
+  a36=(a36*a10);
+  a37=(a37-a36);
+  a36=arg[1][25];
+  a36=(a36*a00);
+  a36=(a36*a07);
+  a36=(a36*a10);
+  a37=(a37+a36);
+  a24=(a24*a37);
+  a04=(a04+a24);
+  a16=(a16/a27);
+  a24=arg[1][26];
+  a24=(a24*a02);
+  a36=arg[1][27];
+  a36=(a36*a08);
+  a24=(a24-a36);
+  a35=arg[1][28];
+  a35=(a35*a25);
+  a24=(a24-a35);
+  a11=arg[1][29];
+  a11=(a11*a02);
+  a24=(a24+a11);
+  a11=arg[1][30];
+  a11=(a11*a08);
+  a24=(a24-a11);
+  a02=arg[1][31];
+  a02=(a02*a08);
+  a02=(a02*a09);
+  a24=(a24+a02);
+  a02=arg[1][32];
+  a02=(a02*a06);
+  a02=(a02*a38);
+  a24=(a24+a02);
+  a02=arg[1][33];
+  a02=(a02*a00);
+  a02=(a02*a06);
+  a02=(a02*a07);
+  a24=(a24+a02);
+  a16=(a16*a24);
+  a04=(a04+a16);
+  a04=(a04/a27);
+  a15=(a15*a04);
+  a27=(a14*a34);
+  a17=(a17*a24);
+  a27=(a27+a17);
+  a15=(a15-a27);
+  a30=(a30*a34);
+  a12=(a12*a37);
+  a30=(a30-a12);
+  a31=(a31*a24);
+  a30=(a30-a31);
+  a32=(a32*a04);
+  a30=(a30+a32);
+  a30=(a30/a28);
+  a18=(a18*a30);
+  a15=(a15-a18);
+  a22=(a22*a24);
+  a21=(a21*a34);
+  a26=(a26*a37);
+  a21=(a21+a26);
+  a22=(a22-a21);
+  a23=(a23*a04);
+  a22=(a22+a23);
+  a29=(a29*a30);
+  a22=(a22-a29);
+  a22=(a22/a20);
+  a14=(a14*a22);
+  a15=(a15-a14);
+  a15=(a15/a13);
+  if (res[0]!=0) res[0][3]=a15;
+  if (res[0]!=0) res[0][4]=a30;
+  a13=(-a04);
+  if (res[0]!=0) res[0][5]=a13;
+  a13=arg[1][9];
+  if (res[0]!=0) res[0][6]=a13;
+  a13=arg[1][34];
+  a14=(a13*a04);
+  a14=(a14*a09);
+  a09=arg[1][6];
+  a09=(a09*a04);
+  a22=arg[1][17];
+  a22=(a22*a04);
+  a09=(a09+a22);
+  a09=(a09+a36);
+  a09=(a09+a35);
+  a15=(a05*a15);
+  a15=(a15*a10);
+  a09=(a09+a15);
+  a05=(a05*a30);
+  a05=(a05*a25);
+  a09=(a09+a05);
+  a09=(a09+a11);
+  a14=(a14-a09);
+  a13=(a13*a19);
+  a13=(a13*a06);
+  a14=(a14-a13);
+  a13=arg[1][35];
+  a13=(a13*a07);
+  a14=(a14*a13);
+  if (res[0]!=0) res[0][7]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f27(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_f_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_f_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_f_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_f_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_f_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_f_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_f_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_f_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_f_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_neg_f_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_f_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "pc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_f_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_f_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s13;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_f_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_f_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_neg_jac:(x[7],p[12])->(df_dx[7x7]) */
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
+  casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
+  casadi_real a132, a133, a134, a135, a136, a137, a138;
+  a000=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a000;
+  if (res[0]!=0) res[0][1]=a000;
+  if (res[0]!=0) res[0][2]=a000;
+  if (res[0]!=0) res[0][3]=a000;
+  if (res[0]!=0) res[0][4]=a000;
+  if (res[0]!=0) res[0][5]=a000;
+  if (res[0]!=0) res[0][6]=a000;
+  if (res[0]!=0) res[0][7]=a000;
+  if (res[0]!=0) res[0][8]=a000;
+  if (res[0]!=0) res[0][9]=a000;
+  if (res[0]!=0) res[0][10]=a000;
+  if (res[0]!=0) res[0][11]=a000;
+  if (res[0]!=0) res[0][12]=a000;
+  if (res[0]!=0) res[0][13]=a000;
+  if (res[0]!=0) res[0][14]=a000;
+  if (res[0]!=0) res[0][15]=a000;
+  if (res[0]!=0) res[0][16]=a000;
+  a001=arg[1][3];
+  a002=arg[1][0];
+  a003=(a001*a002);
+  a004=arg[0][2];
+  a005=CLIMB_F(cos)(a004);
+  a006=(a003*a005);
+  a007=arg[1][4];
+  a008=arg[1][1];
+  a009=(a007*a008);
+  a010=arg[1][10];
+  a011=arg[0][6];
+  a012=CLIMB_F(sin)(a011);
+  a013=(a010*a012);
+  a014=CLIMB_F(cos)(a013);
+  a015=(a005*a014);
+  a004=CLIMB_F(sin)(a004);
+  a013=CLIMB_F(sin)(a013);
+  a016=(a004*a013);
+  a015=(a015-a016);
+  a016=(a009*a015);
+  a006=(a006-a016);
+  a016=arg[1][2];
+  a017=(a016*a008);
+  a018=(a017*a005);
+  a006=(a006+a018);
+  a018=(a002+a008);
+  a019=CLIMB_R(1.);
+  a020=casadi_sq(a018);
+  a020=(a019+a020);
+  a021=casadi_sq(a006);
+  a020=(a020+a021);
+  a020=CLIMB_F(sqrt)(a020);
+  a021=(a018/a020);
+  a022=(a006*a021);
+  a023=arg[1][5];
+  a024=arg[1][6];
+  a023=(a023+a024);
+  a025=casadi_sq(a001);
+  a025=(a025*a002);
+  a023=(a023+a025);
+  a025=casadi_sq(a007);
+  a026=(a025*a008);
+  a023=(a023+a026);
+  a026=casadi_sq(a016);
+  a026=(a026*a008);
+  a023=(a023+a026);
+  a026=-CLIMB_R(2.);
+  a027=(a026*a007);
+  a027=(a027*a016);
+  a027=(a027*a008);
+  a028=(a027*a014);
+  a023=(a023+a028);
+  a028=(a006/a020);
+  a029=(a023*a028);
+  a022=(a022+a029);
+  a029=(a022*a021);
+  a029=(a006-a029);
+  a030=(a022/a020);
+  a031=(a021/a020);
+  a032=casadi_sq(a031);
+  a033=casadi_sq(a021);
+  a033=(a019-a033);
+  a034=casadi_sq(a033);
+  a032=(a032+a034);
+  a034=arg[1][11];
+  a035=casadi_sq(a034);
+  a032=(a032+a035);
+  a035=(a021*a028);
+  a036=casadi_sq(a035);
+  a032=(a032+a036);
+  a032=CLIMB_F(sqrt)(a032);
+  a036=(a031/a032);
+  a037=(a030*a036);
+  a038=(a033/a032);
+  a039=(a029*a038);
+  a037=(a037+a039);
+  a039=(a003*a004);
+  a040=(a004*a014);
+  a041=(a005*a013);
+  a040=(a040+a041);
+  a041=(a009*a040);
+  a042=(a039-a041);
+  a043=(a017*a004);
+  a042=(a042+a043);
+  a034=(a034/a032);
+  a044=(a042*a034);
+  a037=(a037+a044);
+  a044=(a022*a028);
+  a044=(a023-a044);
+  a045=(a035/a032);
+  a046=(a044*a045);
+  a037=(a037-a046);
+  a046=(a037*a038);
+  a046=(a029-a046);
+  a047=(a037*a036);
+  a047=(a047-a030);
+  a048=(a042*a028);
+  a049=(a048/a020);
+  a050=(a049*a036);
+  a051=(a048*a021);
+  a052=(a051*a038);
+  a050=(a050-a052);
+  a052=(a018*a034);
+  a050=(a050+a052);
+  a052=(a048*a028);
+  a052=(a042-a052);
+  a053=(a052*a045);
+  a050=(a050-a053);
+  a053=(a050*a036);
+  a053=(a053-a049);
+  a054=casadi_sq(a053);
+  a055=(a050*a038);
+  a055=(a051+a055);
+  a056=casadi_sq(a055);
+  a054=(a054+a056);
+  a056=(a050*a034);
+  a056=(a018-a056);
+  a057=casadi_sq(a056);
+  a054=(a054+a057);
+  a057=(a050*a045);
+  a057=(a052+a057);
+  a058=casadi_sq(a057);
+  a054=(a054+a058);
+  a054=CLIMB_F(sqrt)(a054);
+  a058=(a053/a054);
+  a059=(a047*a058);
+  a060=(a055/a054);
+  a061=(a046*a060);
+  a059=(a059-a061);
+  a061=(a037*a034);
+  a061=(a042-a061);
+  a062=(a056/a054);
+  a063=(a061*a062);
+  a059=(a059+a063);
+  a063=(a037*a045);
+  a063=(a044+a063);
+  a064=(a057/a054);
+  a065=(a063*a064);
+  a059=(a059+a065);
+  a065=(a059*a060);
+  a065=(a046+a065);
+  a066=(a059*a058);
+  a066=(a047-a066);
+  a067=casadi_sq(a066);
+  a068=casadi_sq(a065);
+  a067=(a067+a068);
+  a068=(a059*a062);
+  a068=(a061-a068);
+  a069=casadi_sq(a068);
+  a067=(a067+a069);
+  a069=(a059*a064);
+  a069=(a063-a069);
+  a070=casadi_sq(a069);
+  a067=(a067+a070);
+  a067=CLIMB_F(sqrt)(a067);
+  a070=(a065/a067);
+  a071=arg[0][5];
+  a072=casadi_sq(a071);
+  a073=(a009*a072);
+  a074=(a073*a040);
+  a075=(a003*a072);
+  a076=(a075*a004);
+  a074=(a074-a076);
+  a072=(a017*a072);
+  a076=(a072*a004);
+  a074=(a074-a076);
+  a076=(a010*a007);
+  a077=(a076*a008);
+  a078=arg[1][9];
+  a079=casadi_sq(a078);
+  a077=(a077*a079);
+  a080=(a077*a012);
+  a081=(a080*a015);
+  a074=(a074+a081);
+  a081=casadi_sq(a010);
+  a081=(a081*a007);
+  a082=(a081*a008);
+  a082=(a082*a079);
+  a083=(a082*a040);
+  a011=CLIMB_F(cos)(a011);
+  a084=casadi_sq(a011);
+  a085=(a083*a084);
+  a085=(a074+a085);
+  a086=CLIMB_R(2.);
+  a086=(a086*a010);
+  a086=(a086*a007);
+  a087=(a086*a008);
+  a087=(a087*a078);
+  a088=(a087*a071);
+  a089=(a088*a040);
+  a090=(a089*a011);
+  a085=(a085+a090);
+  a090=(a070*a085);
+  a091=(a068/a067);
+  a092=arg[1][8];
+  a093=(a092*a002);
+  a094=(a092*a008);
+  a093=(a093+a094);
+  a075=(a075*a005);
+  a093=(a093+a075);
+  a094=(a073*a015);
+  a093=(a093-a094);
+  a072=(a072*a005);
+  a093=(a093+a072);
+  a095=(a080*a040);
+  a093=(a093+a095);
+  a096=(a082*a084);
+  a097=(a096*a015);
+  a093=(a093-a097);
+  a026=(a026*a010);
+  a026=(a026*a007);
+  a026=(a026*a008);
+  a026=(a026*a078);
+  a097=(a026*a071);
+  a098=(a097*a011);
+  a099=(a098*a015);
+  a093=(a093+a099);
+  a099=(a091*a093);
+  a090=(a090+a099);
+  a099=(a069/a067);
+  a001=(a001*a092);
+  a001=(a001*a002);
+  a002=(a001*a004);
+  a024=(a010*a024);
+  a024=(a024*a079);
+  a100=(a024*a012);
+  a002=(a002-a100);
+  a007=(a007*a092);
+  a007=(a007*a008);
+  a100=(a007*a040);
+  a002=(a002-a100);
+  a092=(a092*a016);
+  a092=(a092*a008);
+  a100=(a092*a004);
+  a002=(a002+a100);
+  a025=(a010*a025);
+  a025=(a025*a008);
+  a025=(a025*a079);
+  a100=(a025*a012);
+  a002=(a002-a100);
+  a076=(a076*a016);
+  a076=(a076*a008);
+  a076=(a076*a079);
+  a100=(a076*a012);
+  a101=(a100*a014);
+  a002=(a002+a101);
+  a081=(a081*a016);
+  a081=(a081*a008);
+  a081=(a081*a079);
+  a079=(a081*a013);
+  a101=(a079*a084);
+  a002=(a002+a101);
+  a086=(a086*a016);
+  a086=(a086*a008);
+  a086=(a086*a078);
+  a078=(a086*a071);
+  a008=(a078*a013);
+  a016=(a008*a011);
+  a002=(a002+a016);
+  a016=(a099*a002);
+  a090=(a090+a016);
+  a090=(a090/a067);
+  a041=(a041-a039);
+  a041=(a041-a043);
+  a043=(a021*a041);
+  a039=(a006+a006);
+  a016=(a039*a041);
+  a101=(a020+a020);
+  a016=(a016/a101);
+  a102=(a031*a016);
+  a103=(a006*a102);
+  a043=(a043-a103);
+  a103=(a041/a020);
+  a104=(a028/a020);
+  a105=(a104*a016);
+  a103=(a103-a105);
+  a105=(a023*a103);
+  a043=(a043+a105);
+  a105=(a090*a043);
+  a106=(a021*a043);
+  a107=(a022*a102);
+  a106=(a106-a107);
+  a041=(a041-a106);
+  a106=(a043/a020);
+  a107=(a030/a020);
+  a108=(a107*a016);
+  a106=(a106-a108);
+  a108=(a036*a106);
+  a109=(a102/a020);
+  a110=(a031/a020);
+  a111=(a110*a016);
+  a109=(a109+a111);
+  a111=(a109/a032);
+  a112=(a036/a032);
+  a033=(a033+a033);
+  a113=(a021+a021);
+  a114=(a113*a102);
+  a115=(a033*a114);
+  a116=(a031+a031);
+  a109=(a116*a109);
+  a115=(a115-a109);
+  a035=(a035+a035);
+  a109=(a021*a103);
+  a117=(a028*a102);
+  a109=(a109-a117);
+  a117=(a035*a109);
+  a115=(a115+a117);
+  a117=(a032+a032);
+  a115=(a115/a117);
+  a118=(a112*a115);
+  a111=(a111+a118);
+  a118=(a030*a111);
+  a108=(a108-a118);
+  a118=(a038*a041);
+  a114=(a114/a032);
+  a119=(a038/a032);
+  a120=(a119*a115);
+  a114=(a114-a120);
+  a120=(a029*a114);
+  a118=(a118+a120);
+  a108=(a108+a118);
+  a118=(a034*a006);
+  a120=(a034/a032);
+  a121=(a120*a115);
+  a122=(a042*a121);
+  a118=(a118-a122);
+  a108=(a108+a118);
+  a109=(a109/a032);
+  a118=(a045/a032);
+  a122=(a118*a115);
+  a109=(a109-a122);
+  a122=(a044*a109);
+  a043=(a028*a043);
+  a123=(a022*a103);
+  a043=(a043+a123);
+  a123=(a045*a043);
+  a122=(a122-a123);
+  a108=(a108-a122);
+  a122=(a038*a108);
+  a123=(a037*a114);
+  a122=(a122+a123);
+  a041=(a041-a122);
+  a122=(a036*a108);
+  a123=(a037*a111);
+  a122=(a122-a123);
+  a122=(a122-a106);
+  a106=(a058*a122);
+  a123=(a028*a006);
+  a124=(a042*a103);
+  a123=(a123+a124);
+  a124=(a123/a020);
+  a125=(a049/a020);
+  a126=(a125*a016);
+  a124=(a124-a126);
+  a126=(a036*a124);
+  a127=(a049*a111);
+  a126=(a126-a127);
+  a127=(a021*a123);
+  a128=(a048*a102);
+  a127=(a127-a128);
+  a128=(a038*a127);
+  a129=(a051*a114);
+  a128=(a128+a129);
+  a126=(a126-a128);
+  a128=(a018*a121);
+  a126=(a126-a128);
+  a128=(a028*a123);
+  a129=(a048*a103);
+  a128=(a128+a129);
+  a128=(a006-a128);
+  a129=(a045*a128);
+  a130=(a052*a109);
+  a129=(a129+a130);
+  a126=(a126-a129);
+  a129=(a036*a126);
+  a111=(a050*a111);
+  a129=(a129-a111);
+  a129=(a129-a124);
+  a124=(a129/a054);
+  a111=(a058/a054);
+  a053=(a053+a053);
+  a129=(a053*a129);
+  a055=(a055+a055);
+  a130=(a038*a126);
+  a131=(a050*a114);
+  a130=(a130+a131);
+  a127=(a127+a130);
+  a130=(a055*a127);
+  a129=(a129+a130);
+  a056=(a056+a056);
+  a130=(a034*a126);
+  a131=(a050*a121);
+  a130=(a130-a131);
+  a131=(a056*a130);
+  a129=(a129-a131);
+  a057=(a057+a057);
+  a131=(a045*a126);
+  a132=(a050*a109);
+  a131=(a131+a132);
+  a128=(a128+a131);
+  a131=(a057*a128);
+  a129=(a129+a131);
+  a131=(a054+a054);
+  a129=(a129/a131);
+  a132=(a111*a129);
+  a124=(a124-a132);
+  a132=(a047*a124);
+  a106=(a106+a132);
+  a132=(a060*a041);
+  a127=(a127/a054);
+  a133=(a060/a054);
+  a134=(a133*a129);
+  a127=(a127-a134);
+  a134=(a046*a127);
+  a132=(a132+a134);
+  a106=(a106-a132);
+  a132=(a034*a108);
+  a134=(a037*a121);
+  a132=(a132-a134);
+  a132=(a006-a132);
+  a134=(a062*a132);
+  a130=(a130/a054);
+  a135=(a062/a054);
+  a136=(a135*a129);
+  a130=(a130+a136);
+  a136=(a061*a130);
+  a134=(a134-a136);
+  a106=(a106+a134);
+  a134=(a045*a108);
+  a136=(a037*a109);
+  a134=(a134+a136);
+  a134=(a134-a043);
+  a043=(a064*a134);
+  a128=(a128/a054);
+  a136=(a064/a054);
+  a137=(a136*a129);
+  a128=(a128-a137);
+  a137=(a063*a128);
+  a043=(a043+a137);
+  a106=(a106+a043);
+  a043=(a060*a106);
+  a137=(a059*a127);
+  a043=(a043+a137);
+  a041=(a041+a043);
+  a043=(a041/a067);
+  a137=(a070/a067);
+  a066=(a066+a066);
+  a138=(a058*a106);
+  a124=(a059*a124);
+  a138=(a138+a124);
+  a122=(a122-a138);
+  a122=(a066*a122);
+  a065=(a065+a065);
+  a041=(a065*a041);
+  a122=(a122+a041);
+  a068=(a068+a068);
+  a041=(a062*a106);
+  a138=(a059*a130);
+  a041=(a041-a138);
+  a132=(a132-a041);
+  a041=(a068*a132);
+  a122=(a122+a041);
+  a069=(a069+a069);
+  a041=(a064*a106);
+  a138=(a059*a128);
+  a041=(a041+a138);
+  a134=(a134-a041);
+  a041=(a069*a134);
+  a122=(a122+a041);
+  a041=(a067+a067);
+  a122=(a122/a041);
+  a138=(a137*a122);
+  a043=(a043-a138);
+  a043=(a085*a043);
+  a094=(a094-a075);
+  a094=(a094-a072);
+  a094=(a094-a095);
+  a095=(a082*a015);
+  a095=(a084*a095);
+  a094=(a094+a095);
+  a095=(a088*a015);
+  a095=(a011*a095);
+  a094=(a094+a095);
+  a095=(a070*a094);
+  a043=(a043+a095);
+  a132=(a132/a067);
+  a095=(a091/a067);
+  a072=(a095*a122);
+  a132=(a132-a072);
+  a132=(a093*a132);
+  a072=(a096*a040);
+  a074=(a074+a072);
+  a072=(a098*a040);
+  a074=(a074-a072);
+  a072=(a091*a074);
+  a132=(a132+a072);
+  a043=(a043+a132);
+  a134=(a134/a067);
+  a132=(a099/a067);
+  a072=(a132*a122);
+  a134=(a134-a072);
+  a134=(a002*a134);
+  a001=(a001*a005);
+  a072=(a007*a015);
+  a001=(a001-a072);
+  a092=(a092*a005);
+  a001=(a001+a092);
+  a092=(a099*a001);
+  a134=(a134+a092);
+  a043=(a043+a134);
+  a043=(a043/a067);
+  a134=(a090/a067);
+  a122=(a134*a122);
+  a043=(a043-a122);
+  a122=(a022*a043);
+  a105=(a105+a122);
+  a122=(a021*a094);
+  a092=(a085*a102);
+  a122=(a122-a092);
+  a103=(a002*a103);
+  a092=(a028*a001);
+  a103=(a103+a092);
+  a122=(a122+a103);
+  a105=(a105-a122);
+  a122=(a060*a085);
+  a103=(a062*a093);
+  a122=(a122-a103);
+  a103=(a064*a002);
+  a122=(a122-a103);
+  a103=(a059*a090);
+  a122=(a122+a103);
+  a122=(a122/a054);
+  a123=(a122*a123);
+  a127=(a085*a127);
+  a103=(a060*a094);
+  a127=(a127+a103);
+  a103=(a062*a074);
+  a130=(a093*a130);
+  a103=(a103-a130);
+  a127=(a127-a103);
+  a128=(a002*a128);
+  a103=(a064*a001);
+  a128=(a128+a103);
+  a127=(a127-a128);
+  a106=(a090*a106);
+  a128=(a059*a043);
+  a106=(a106+a128);
+  a127=(a127+a106);
+  a127=(a127/a054);
+  a106=(a122/a054);
+  a129=(a106*a129);
+  a127=(a127-a129);
+  a129=(a048*a127);
+  a123=(a123+a129);
+  a105=(a105-a123);
+  a109=(a002*a109);
+  a001=(a045*a001);
+  a109=(a109+a001);
+  a114=(a085*a114);
+  a094=(a038*a094);
+  a114=(a114+a094);
+  a074=(a034*a074);
+  a121=(a093*a121);
+  a074=(a074-a121);
+  a114=(a114+a074);
+  a109=(a109-a114);
+  a108=(a090*a108);
+  a114=(a037*a043);
+  a108=(a108+a114);
+  a109=(a109+a108);
+  a126=(a122*a126);
+  a108=(a050*a127);
+  a126=(a126+a108);
+  a109=(a109-a126);
+  a109=(a109/a032);
+  a126=(a045*a002);
+  a108=(a038*a085);
+  a114=(a034*a093);
+  a108=(a108+a114);
+  a126=(a126-a108);
+  a108=(a037*a090);
+  a126=(a126+a108);
+  a108=(a050*a122);
+  a126=(a126-a108);
+  a126=(a126/a032);
+  a108=(a126/a032);
+  a115=(a108*a115);
+  a109=(a109-a115);
+  a109=(a021*a109);
+  a102=(a126*a102);
+  a109=(a109-a102);
+  a105=(a105-a109);
+  a105=(a105/a020);
+  a109=(a022*a090);
+  a102=(a021*a085);
+  a115=(a028*a002);
+  a102=(a102+a115);
+  a109=(a109-a102);
+  a102=(a048*a122);
+  a109=(a109-a102);
+  a102=(a021*a126);
+  a109=(a109-a102);
+  a109=(a109/a020);
+  a109=(a109/a020);
+  a016=(a109*a016);
+  a105=(a105-a016);
+  if (res[0]!=0) res[0][17]=a105;
+  if (res[0]!=0) res[0][18]=a127;
+  a043=(-a043);
+  if (res[0]!=0) res[0][19]=a043;
+  if (res[0]!=0) res[0][20]=a000;
+  if (res[0]!=0) res[0][21]=a019;
+  if (res[0]!=0) res[0][22]=a000;
+  if (res[0]!=0) res[0][23]=a000;
+  if (res[0]!=0) res[0][24]=a000;
+  if (res[0]!=0) res[0][25]=a000;
+  if (res[0]!=0) res[0][26]=a000;
+  if (res[0]!=0) res[0][27]=a000;
+  if (res[0]!=0) res[0][28]=a000;
+  if (res[0]!=0) res[0][29]=a019;
+  if (res[0]!=0) res[0][30]=a000;
+  if (res[0]!=0) res[0][31]=a000;
+  if (res[0]!=0) res[0][32]=a000;
+  if (res[0]!=0) res[0][33]=a000;
+  if (res[0]!=0) res[0][34]=a000;
+  if (res[0]!=0) res[0][35]=a000;
+  if (res[0]!=0) res[0][36]=a000;
+  if (res[0]!=0) res[0][37]=a019;
+  a071=(a071+a071);
+  a019=(a009*a071);
+  a043=(a040*a019);
+  a003=(a003*a071);
+  a127=(a004*a003);
+  a043=(a043-a127);
+  a017=(a017*a071);
+  a004=(a004*a017);
+  a043=(a043-a004);
+  a087=(a040*a087);
+  a087=(a011*a087);
+  a043=(a043+a087);
+  a087=(a070*a043);
+  a003=(a005*a003);
+  a019=(a015*a019);
+  a003=(a003-a019);
+  a005=(a005*a017);
+  a003=(a003+a005);
+  a026=(a011*a026);
+  a026=(a015*a026);
+  a003=(a003+a026);
+  a026=(a091*a003);
+  a087=(a087+a026);
+  a086=(a013*a086);
+  a086=(a011*a086);
+  a026=(a099*a086);
+  a087=(a087+a026);
+  a087=(a087/a067);
+  a026=(a022*a087);
+  a005=(a021*a043);
+  a017=(a028*a086);
+  a005=(a005+a017);
+  a026=(a026-a005);
+  a005=(a060*a043);
+  a017=(a062*a003);
+  a005=(a005-a017);
+  a017=(a064*a086);
+  a005=(a005-a017);
+  a017=(a059*a087);
+  a005=(a005+a017);
+  a005=(a005/a054);
+  a017=(a048*a005);
+  a026=(a026-a017);
+  a086=(a045*a086);
+  a043=(a038*a043);
+  a003=(a034*a003);
+  a043=(a043+a003);
+  a086=(a086-a043);
+  a043=(a037*a087);
+  a086=(a086+a043);
+  a043=(a050*a005);
+  a086=(a086-a043);
+  a086=(a086/a032);
+  a086=(a021*a086);
+  a026=(a026-a086);
+  a026=(a026/a020);
+  if (res[0]!=0) res[0][38]=a026;
+  if (res[0]!=0) res[0][39]=a005;
+  a087=(-a087);
+  if (res[0]!=0) res[0][40]=a087;
+  if (res[0]!=0) res[0][41]=a000;
+  if (res[0]!=0) res[0][42]=a000;
+  if (res[0]!=0) res[0][43]=a000;
+  if (res[0]!=0) res[0][44]=a000;
+  a010=(a010*a011);
+  a087=(a040*a010);
+  a005=(a009*a087);
+  a026=(a021*a005);
+  a039=(a039*a005);
+  a039=(a039/a101);
+  a031=(a031*a039);
+  a006=(a006*a031);
+  a026=(a026-a006);
+  a006=(a005/a020);
+  a104=(a104*a039);
+  a006=(a006-a104);
+  a023=(a023*a006);
+  a013=(a013*a010);
+  a027=(a027*a013);
+  a104=(a028*a027);
+  a023=(a023-a104);
+  a026=(a026+a023);
+  a023=(a090*a026);
+  a104=(a021*a026);
+  a101=(a022*a031);
+  a104=(a104-a101);
+  a005=(a005-a104);
+  a104=(a026/a020);
+  a107=(a107*a039);
+  a104=(a104-a107);
+  a107=(a036*a104);
+  a101=(a031/a020);
+  a110=(a110*a039);
+  a101=(a101+a110);
+  a110=(a101/a032);
+  a113=(a113*a031);
+  a033=(a033*a113);
+  a116=(a116*a101);
+  a033=(a033-a116);
+  a116=(a021*a006);
+  a101=(a028*a031);
+  a116=(a116-a101);
+  a035=(a035*a116);
+  a033=(a033+a035);
+  a033=(a033/a117);
+  a112=(a112*a033);
+  a110=(a110+a112);
+  a030=(a030*a110);
+  a107=(a107-a030);
+  a030=(a038*a005);
+  a113=(a113/a032);
+  a119=(a119*a033);
+  a113=(a113-a119);
+  a029=(a029*a113);
+  a030=(a030+a029);
+  a107=(a107+a030);
+  a030=(a015*a010);
+  a009=(a009*a030);
+  a029=(a034*a009);
+  a120=(a120*a033);
+  a119=(a042*a120);
+  a029=(a029+a119);
+  a107=(a107-a029);
+  a116=(a116/a032);
+  a118=(a118*a033);
+  a116=(a116-a118);
+  a044=(a044*a116);
+  a026=(a028*a026);
+  a118=(a022*a006);
+  a026=(a026+a118);
+  a027=(a027+a026);
+  a026=(a045*a027);
+  a044=(a044-a026);
+  a107=(a107-a044);
+  a044=(a038*a107);
+  a026=(a037*a113);
+  a044=(a044+a026);
+  a005=(a005-a044);
+  a044=(a036*a107);
+  a026=(a037*a110);
+  a044=(a044-a026);
+  a044=(a044-a104);
+  a104=(a058*a044);
+  a042=(a042*a006);
+  a026=(a028*a009);
+  a042=(a042-a026);
+  a026=(a042/a020);
+  a125=(a125*a039);
+  a026=(a026-a125);
+  a125=(a036*a026);
+  a049=(a049*a110);
+  a125=(a125-a049);
+  a049=(a021*a042);
+  a118=(a048*a031);
+  a049=(a049-a118);
+  a118=(a038*a049);
+  a051=(a051*a113);
+  a118=(a118+a051);
+  a125=(a125-a118);
+  a018=(a018*a120);
+  a125=(a125-a018);
+  a052=(a052*a116);
+  a018=(a028*a042);
+  a118=(a048*a006);
+  a018=(a018+a118);
+  a018=(a009+a018);
+  a118=(a045*a018);
+  a052=(a052-a118);
+  a125=(a125-a052);
+  a036=(a036*a125);
+  a110=(a050*a110);
+  a036=(a036-a110);
+  a036=(a036-a026);
+  a026=(a036/a054);
+  a053=(a053*a036);
+  a036=(a038*a125);
+  a110=(a050*a113);
+  a036=(a036+a110);
+  a049=(a049+a036);
+  a055=(a055*a049);
+  a053=(a053+a055);
+  a055=(a034*a125);
+  a036=(a050*a120);
+  a055=(a055-a036);
+  a056=(a056*a055);
+  a053=(a053-a056);
+  a056=(a045*a125);
+  a036=(a050*a116);
+  a056=(a056+a036);
+  a056=(a056-a018);
+  a057=(a057*a056);
+  a053=(a053+a057);
+  a053=(a053/a131);
+  a111=(a111*a053);
+  a026=(a026-a111);
+  a047=(a047*a026);
+  a104=(a104+a047);
+  a047=(a060*a005);
+  a049=(a049/a054);
+  a133=(a133*a053);
+  a049=(a049-a133);
+  a046=(a046*a049);
+  a047=(a047+a046);
+  a104=(a104-a047);
+  a047=(a034*a107);
+  a046=(a037*a120);
+  a047=(a047-a046);
+  a009=(a009+a047);
+  a047=(a062*a009);
+  a055=(a055/a054);
+  a135=(a135*a053);
+  a055=(a055+a135);
+  a061=(a061*a055);
+  a047=(a047+a061);
+  a104=(a104-a047);
+  a047=(a045*a107);
+  a061=(a037*a116);
+  a047=(a047+a061);
+  a047=(a047-a027);
+  a027=(a064*a047);
+  a056=(a056/a054);
+  a136=(a136*a053);
+  a056=(a056-a136);
+  a063=(a063*a056);
+  a027=(a027+a063);
+  a104=(a104+a027);
+  a027=(a060*a104);
+  a063=(a059*a049);
+  a027=(a027+a063);
+  a005=(a005+a027);
+  a027=(a005/a067);
+  a058=(a058*a104);
+  a026=(a059*a026);
+  a058=(a058+a026);
+  a044=(a044-a058);
+  a066=(a066*a044);
+  a065=(a065*a005);
+  a066=(a066+a065);
+  a065=(a062*a104);
+  a005=(a059*a055);
+  a065=(a065-a005);
+  a009=(a009+a065);
+  a068=(a068*a009);
+  a066=(a066-a068);
+  a068=(a064*a104);
+  a065=(a059*a056);
+  a068=(a068+a065);
+  a047=(a047-a068);
+  a069=(a069*a047);
+  a066=(a066+a069);
+  a066=(a066/a041);
+  a137=(a137*a066);
+  a027=(a027-a137);
+  a027=(a085*a027);
+  a137=(a073*a030);
+  a077=(a077*a011);
+  a041=(a015*a077);
+  a069=(a080*a087);
+  a041=(a041-a069);
+  a137=(a137+a041);
+  a041=(a082*a030);
+  a041=(a084*a041);
+  a069=(a011+a011);
+  a069=(a069*a012);
+  a083=(a083*a069);
+  a041=(a041-a083);
+  a137=(a137+a041);
+  a088=(a088*a030);
+  a088=(a011*a088);
+  a089=(a089*a012);
+  a088=(a088-a089);
+  a137=(a137+a088);
+  a070=(a070*a137);
+  a027=(a027+a070);
+  a073=(a073*a087);
+  a040=(a040*a077);
+  a080=(a080*a030);
+  a040=(a040+a080);
+  a073=(a073+a040);
+  a082=(a082*a069);
+  a082=(a015*a082);
+  a096=(a096*a087);
+  a082=(a082+a096);
+  a073=(a073+a082);
+  a097=(a097*a012);
+  a015=(a015*a097);
+  a098=(a098*a087);
+  a015=(a015+a098);
+  a073=(a073-a015);
+  a091=(a091*a073);
+  a009=(a009/a067);
+  a095=(a095*a066);
+  a009=(a009+a095);
+  a009=(a093*a009);
+  a091=(a091-a009);
+  a027=(a027+a091);
+  a047=(a047/a067);
+  a132=(a132*a066);
+  a047=(a047-a132);
+  a047=(a002*a047);
+  a076=(a076*a011);
+  a076=(a014*a076);
+  a100=(a100*a013);
+  a076=(a076-a100);
+  a024=(a024*a011);
+  a007=(a007*a030);
+  a024=(a024+a007);
+  a025=(a025*a011);
+  a024=(a024+a025);
+  a076=(a076-a024);
+  a014=(a014*a010);
+  a081=(a081*a014);
+  a084=(a084*a081);
+  a079=(a079*a069);
+  a084=(a084-a079);
+  a076=(a076+a084);
+  a078=(a078*a014);
+  a011=(a011*a078);
+  a008=(a008*a012);
+  a011=(a011-a008);
+  a076=(a076+a011);
+  a099=(a099*a076);
+  a047=(a047+a099);
+  a027=(a027+a047);
+  a027=(a027/a067);
+  a134=(a134*a066);
+  a027=(a027-a134);
+  a022=(a022*a027);
+  a023=(a023+a022);
+  a022=(a021*a137);
+  a134=(a085*a031);
+  a022=(a022-a134);
+  a006=(a002*a006);
+  a028=(a028*a076);
+  a006=(a006+a028);
+  a022=(a022+a006);
+  a023=(a023-a022);
+  a042=(a122*a042);
+  a049=(a085*a049);
+  a060=(a060*a137);
+  a049=(a049+a060);
+  a062=(a062*a073);
+  a055=(a093*a055);
+  a062=(a062-a055);
+  a049=(a049-a062);
+  a056=(a002*a056);
+  a064=(a064*a076);
+  a056=(a056+a064);
+  a049=(a049-a056);
+  a104=(a090*a104);
+  a059=(a059*a027);
+  a104=(a104+a059);
+  a049=(a049+a104);
+  a049=(a049/a054);
+  a106=(a106*a053);
+  a049=(a049-a106);
+  a048=(a048*a049);
+  a042=(a042+a048);
+  a023=(a023-a042);
+  a002=(a002*a116);
+  a045=(a045*a076);
+  a002=(a002+a045);
+  a085=(a085*a113);
+  a038=(a038*a137);
+  a085=(a085+a038);
+  a034=(a034*a073);
+  a093=(a093*a120);
+  a034=(a034-a093);
+  a085=(a085+a034);
+  a002=(a002-a085);
+  a090=(a090*a107);
+  a037=(a037*a027);
+  a090=(a090+a037);
+  a002=(a002+a090);
+  a122=(a122*a125);
+  a050=(a050*a049);
+  a122=(a122+a050);
+  a002=(a002-a122);
+  a002=(a002/a032);
+  a108=(a108*a033);
+  a002=(a002-a108);
+  a021=(a021*a002);
+  a126=(a126*a031);
+  a021=(a021-a126);
+  a023=(a023-a021);
+  a023=(a023/a020);
+  a109=(a109*a039);
+  a023=(a023-a109);
+  if (res[0]!=0) res[0][45]=a023;
+  if (res[0]!=0) res[0][46]=a049;
+  a027=(-a027);
+  if (res[0]!=0) res[0][47]=a027;
+  if (res[0]!=0) res[0][48]=a000;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f28(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "df_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_neg_mass:(x[7],p[12])->(M[3x3]) */
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1][0];
+  a01=arg[1][1];
+  a02=(a00+a01);
+  if (res[0]!=0) res[0][0]=a02;
+  a03=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a03;
+  a04=arg[1][3];
+  a05=(a04*a00);
+  a06=arg[0][2];
+  a07=CLIMB_F(cos)(a06);
+  a08=(a05*a07);
+  a09=arg[1][4];
+  a10=(a09*a01);
+  a11=arg[1][10];
+  a12=arg[0][6];
+  a12=CLIMB_F(sin)(a12);
+  a11=(a11*a12);
+  a12=CLIMB_F(cos)(a11);
+  a13=(a07*a12);
+  a06=CLIMB_F(sin)(a06);
+  a11=CLIMB_F(sin)(a11);
+  a14=(a06*a11);
+  a13=(a13-a14);
+  a13=(a10*a13);
+  a08=(a08-a13);
+  a13=arg[1][2];
+  a14=(a13*a01);
+  a15=(a14*a07);
+  a08=(a08+a15);
+  if (res[0]!=0) res[0][2]=a08;
+  if (res[0]!=0) res[0][3]=a03;
+  if (res[0]!=0) res[0][4]=a02;
+  a05=(a05*a06);
+  a02=(a06*a12);
+  a07=(a07*a11);
+  a02=(a02+a07);
+  a10=(a10*a02);
+  a05=(a05-a10);
+  a14=(a14*a06);
+  a05=(a05+a14);
+  if (res[0]!=0) res[0][5]=a05;
+  if (res[0]!=0) res[0][6]=a08;
+  if (res[0]!=0) res[0][7]=a05;
+  a05=arg[1][5];
+  a08=arg[1][6];
+  a05=(a05+a08);
+  a04=casadi_sq(a04);
+  a04=(a04*a00);
+  a05=(a05+a04);
+  a04=casadi_sq(a09);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=casadi_sq(a13);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=-CLIMB_R(2.);
+  a04=(a04*a09);
+  a04=(a04*a13);
+  a04=(a04*a01);
+  a04=(a04*a12);
+  a05=(a05+a04);
+  if (res[0]!=0) res[0][8]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f29(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_mass_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_mass_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_mass_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_mass_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_mass_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_mass_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_mass_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_mass_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_mass_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_neg_mass_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_mass_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_mass_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_mass_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_mass_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_neg_guards:(x[7],p[12])->(g[5]) */
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=arg[0][6];
+  a01=CLIMB_F(sin)(a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a02=arg[1][0];
+  a03=arg[1][1];
+  a04=(a02+a03);
+  a05=CLIMB_R(1.);
+  a06=casadi_sq(a04);
+  a06=(a05+a06);
+  a07=arg[1][3];
+  a08=(a07*a02);
+  a09=arg[0][2];
+  a10=CLIMB_F(cos)(a09);
+  a11=(a08*a10);
+  a12=arg[1][4];
+  a13=(a12*a03);
+  a14=arg[1][10];
+  a15=(a14*a01);
+  a16=CLIMB_F(cos)(a15);
+  a17=(a10*a16);
+  a09=CLIMB_F(sin)(a09);
+  a15=CLIMB_F(sin)(a15);
+  a18=(a09*a15);
+  a17=(a17-a18);
+  a18=(a13*a17);
+  a11=(a11-a18);
+  a18=arg[1][2];
+  a19=(a18*a03);
+  a20=(a19*a10);
+  a11=(a11+a20);
+  a20=casadi_sq(a11);
+  a06=(a06+a20);
+  a06=CLIMB_F(sqrt)(a06);
+  a20=(a04/a06);
+  a21=(a11/a06);
+  a22=(a20*a21);
+  a23=(a20/a06);
+  a24=casadi_sq(a23);
+  a25=casadi_sq(a20);
+  a05=(a05-a25);
+  a25=casadi_sq(a05);
+  a24=(a24+a25);
+  a25=arg[1][11];
+  a26=casadi_sq(a25);
+  a24=(a24+a26);
+  a26=casadi_sq(a22);
+  a24=(a24+a26);
+  a24=CLIMB_F(sqrt)(a24);
+  a22=(a22/a24);
+  a26=arg[1][8];
+  a27=(a07*a26);
+  a27=(a27*a02);
+  a27=(a27*a09);
+  a28=arg[1][6];
+  a29=(a14*a28);
+  a30=arg[1][9];
+  a31=casadi_sq(a30);
+  a29=(a29*a31);
+  a29=(a29*a01);
+  a27=(a27-a29);
+  a29=(a12*a26);
+  a29=(a29*a03);
+  a32=(a09*a16);
+  a33=(a10*a15);
+  a32=(a32+a33);
+  a29=(a29*a32);
+  a27=(a27-a29);
+  a29=(a26*a18);
+  a29=(a29*a03);
+  a29=(a29*a09);
+  a27=(a27+a29);
+  a29=casadi_sq(a12);
+  a33=(a14*a29);
+  a33=(a33*a03);
+  a33=(a33*a31);
+  a33=(a33*a01);
+  a27=(a27-a33);
+  a33=(a14*a12);
+  a34=(a33*a18);
+  a34=(a34*a03);
+  a34=(a34*a31);
+  a34=(a34*a01);
+  a34=(a34*a16);
+  a27=(a27+a34);
+  a34=casadi_sq(a14);
+  a34=(a34*a12);
+  a35=(a34*a18);
+  a35=(a35*a03);
+  a35=(a35*a31);
+  a35=(a35*a15);
+  a00=CLIMB_F(cos)(a00);
+  a36=casadi_sq(a00);
+  a35=(a35*a36);
+  a27=(a27+a35);
+  a35=CLIMB_R(2.);
+  a35=(a35*a14);
+  a35=(a35*a12);
+  a37=(a35*a18);
+  a37=(a37*a03);
+  a37=(a37*a30);
+  a38=arg[0][5];
+  a37=(a37*a38);
+  a37=(a37*a15);
+  a37=(a37*a00);
+  a27=(a27+a37);
+  a37=(a22*a27);
+  a05=(a05/a24);
+  a15=casadi_sq(a38);
+  a39=(a13*a15);
+  a40=(a39*a32);
+  a41=(a08*a15);
+  a42=(a41*a09);
+  a40=(a40-a42);
+  a15=(a19*a15);
+  a42=(a15*a09);
+  a40=(a40-a42);
+  a33=(a33*a03);
+  a33=(a33*a31);
+  a33=(a33*a01);
+  a01=(a33*a17);
+  a40=(a40+a01);
+  a34=(a34*a03);
+  a34=(a34*a31);
+  a31=(a34*a32);
+  a31=(a31*a36);
+  a40=(a40+a31);
+  a35=(a35*a03);
+  a35=(a35*a30);
+  a35=(a35*a38);
+  a35=(a35*a32);
+  a35=(a35*a00);
+  a40=(a40+a35);
+  a35=(a05*a40);
+  a25=(a25/a24);
+  a31=(a26*a02);
+  a26=(a26*a03);
+  a31=(a31+a26);
+  a41=(a41*a10);
+  a31=(a31+a41);
+  a39=(a39*a17);
+  a31=(a31-a39);
+  a15=(a15*a10);
+  a31=(a31+a15);
+  a33=(a33*a32);
+  a31=(a31+a33);
+  a34=(a34*a36);
+  a34=(a34*a17);
+  a31=(a31-a34);
+  a34=-CLIMB_R(2.);
+  a14=(a34*a14);
+  a14=(a14*a12);
+  a14=(a14*a03);
+  a14=(a14*a30);
+  a14=(a14*a38);
+  a14=(a14*a00);
+  a14=(a14*a17);
+  a31=(a31+a14);
+  a14=(a25*a31);
+  a35=(a35+a14);
+  a37=(a37-a35);
+  a35=(a11*a20);
+  a14=arg[1][5];
+  a14=(a14+a28);
+  a07=casadi_sq(a07);
+  a07=(a07*a02);
+  a14=(a14+a07);
+  a29=(a29*a03);
+  a14=(a14+a29);
+  a29=casadi_sq(a18);
+  a29=(a29*a03);
+  a14=(a14+a29);
+  a34=(a34*a12);
+  a34=(a34*a18);
+  a34=(a34*a03);
+  a34=(a34*a16);
+  a14=(a14+a34);
+  a34=(a14*a21);
+  a35=(a35+a34);
+  a34=(a35/a06);
+  a23=(a23/a24);
+  a16=(a34*a23);
+  a03=(a35*a20);
+  a11=(a11-a03);
+  a03=(a11*a05);
+  a16=(a16+a03);
+  a08=(a08*a09);
+  a13=(a13*a32);
+  a08=(a08-a13);
+  a19=(a19*a09);
+  a08=(a08+a19);
+  a19=(a08*a25);
+  a16=(a16+a19);
+  a35=(a35*a21);
+  a14=(a14-a35);
+  a35=(a14*a22);
+  a16=(a16-a35);
+  a35=(a16*a05);
+  a11=(a11-a35);
+  a35=(a16*a23);
+  a35=(a35-a34);
+  a34=(a08*a21);
+  a06=(a34/a06);
+  a19=(a06*a23);
+  a20=(a34*a20);
+  a09=(a20*a05);
+  a19=(a19-a09);
+  a09=(a04*a25);
+  a19=(a19+a09);
+  a34=(a34*a21);
+  a34=(a08-a34);
+  a21=(a34*a22);
+  a19=(a19-a21);
+  a23=(a19*a23);
+  a23=(a23-a06);
+  a06=casadi_sq(a23);
+  a05=(a19*a05);
+  a20=(a20+a05);
+  a05=casadi_sq(a20);
+  a06=(a06+a05);
+  a05=(a19*a25);
+  a04=(a04-a05);
+  a05=casadi_sq(a04);
+  a06=(a06+a05);
+  a05=(a19*a22);
+  a34=(a34+a05);
+  a05=casadi_sq(a34);
+  a06=(a06+a05);
+  a06=CLIMB_F(sqrt)(a06);
+  a23=(a23/a06);
+  a05=(a35*a23);
+  a20=(a20/a06);
+  a21=(a11*a20);
+  a05=(a05-a21);
+  a25=(a16*a25);
+  a08=(a08-a25);
+  a04=(a04/a06);
+  a25=(a08*a04);
+  a05=(a05+a25);
+  a22=(a16*a22);
+  a14=(a14+a22);
+  a34=(a34/a06);
+  a22=(a14*a34);
+  a05=(a05+a22);
+  a22=(a05*a20);
+  a11=(a11+a22);
+  a23=(a05*a23);
+  a35=(a35-a23);
+  a35=casadi_sq(a35);
+  a23=casadi_sq(a11);
+  a35=(a35+a23);
+  a23=(a05*a04);
+  a08=(a08-a23);
+  a23=casadi_sq(a08);
+  a35=(a35+a23);
+  a23=(a05*a34);
+  a14=(a14-a23);
+  a23=casadi_sq(a14);
+  a35=(a35+a23);
+  a35=CLIMB_F(sqrt)(a35);
+  a11=(a11/a35);
+  a11=(a11*a40);
+  a08=(a08/a35);
+  a08=(a08*a31);
+  a11=(a11+a08);
+  a14=(a14/a35);
+  a14=(a14*a27);
+  a11=(a11+a14);
+  a11=(a11/a35);
+  a16=(a16*a11);
+  a37=(a37+a16);
+  a20=(a20*a40);
+  a04=(a04*a31);
+  a20=(a20-a04);
+  a34=(a34*a27);
+  a20=(a20-a34);
+  a05=(a05*a11);
+  a20=(a20+a05);
+  a20=(a20/a06);
+  a19=(a19*a20);
+  a37=(a37-a19);
+  a37=(a37/a24);
+  if (res[0]!=0) res[0][1]=a37;
+  a37=arg[0][4];
+  if (res[0]!=0) res[0][2]=a37;
+  if (res[0]!=0) res[0][3]=a37;
+  if (res[0]!=0) res[0][4]=a37;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f30(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_guards_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_guards_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_guards_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_guards_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_guards_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_guards_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_guards_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_guards_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_guards_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_neg_guards_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_guards_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_guards_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_guards_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_guards_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_guards_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_guards_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_neg_fg:(x[8],pc[36])->(xdot[8],g[5]) */
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39;
+  a00=arg[0][3];
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][4];
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[0][5];
+  if (res[0]!=0) res[0][2]=a01;
+  a02=arg[1][12];
+  a03=arg[0][2];
+  a04=CLIMB_F(cos)(a03);
+  a05=(a02*a04);
+  a06=arg[1][13];
+  a07=arg[1][10];
+  a08=arg[0][6];
+  a09=CLIMB_F(sin)(a08);
+  a07=(a07*a09);
+  a10=CLIMB_F(cos)(a07);
+  a11=(a04*a10);
+  a03=CLIMB_F(sin)(a03);
+  a07=CLIMB_F(sin)(a07);
+  a12=(a03*a07);
+  a11=(a11-a12);
+  a12=(a06*a11);
+  a05=(a05-a12);
+  a12=arg[1][14];
+  a13=(a12*a04);
+  a05=(a05+a13);
+  a13=arg[1][15];
+  a14=arg[1][16];
+  a15=casadi_sq(a05);
+  a14=(a14+a15);
+  a14=CLIMB_F(sqrt)(a14);
+  a15=(a13/a14);
+  a16=(a05*a15);
+  a17=arg[1][18];
+  a18=arg[1][19];
+  a18=(a18*a10);
+  a17=(a17+a18);
+  a18=(a05/a14);
+  a19=(a17*a18);
+  a16=(a16+a19);
+  a19=(a16*a15);
+  a05=(a05-a19);
+  a19=(a16/a14);
+  a20=(a15/a14);
+  a21=casadi_sq(a20);
+  a22=CLIMB_R(1.);
+  a23=casadi_sq(a15);
+  a22=(a22-a23);
+  a23=casadi_sq(a22);
+  a21=(a21+a23);
+  a23=arg[1][20];
+  a21=(a21+a23);
+  a23=(a15*a18);
+  a24=casadi_sq(a23);
+  a21=(a21+a24);
+  a21=CLIMB_F(sqrt)(a21);
+  a20=(a20/a21);
+  a24=(a19*a20);
+  a22=(a22/a21);
+  a25=(a05*a22);
+  a24=(a24+a25);
+  a25=(a02*a03);
+  a26=(a03*a10);
+  a27=(a04*a07);
+  a26=(a26+a27);
+  a27=(a06*a26);
+  a25=(a25-a27);
+  a27=(a12*a03);
+  a25=(a25+a27);
+  a27=arg[1][11];
+  a27=(a27/a21);
+  a28=(a25*a27);
+  a24=(a24+a28);
+  a28=(a16*a18);
+  a17=(a17-a28);
+  a23=(a23/a21);
+  a28=(a17*a23);
+  a24=(a24-a28);
+  a28=(a24*a22);
+  a05=(a05-a28);
+  a28=(a24*a20);
+  a28=(a28-a19);
+  a19=(a25*a18);
+  a29=(a19/a14);
+  a30=(a29*a20);
+  a31=(a19*a15);
+  a32=(a31*a22);
+  a30=(a30-a32);
+  a32=(a13*a27);
+  a30=(a30+a32);
+  a32=(a19*a18);
+  a32=(a25-a32);
+  a33=(a32*a23);
+  a30=(a30-a33);
+  a20=(a30*a20);
+  a20=(a20-a29);
+  a29=casadi_sq(a20);
+  a33=(a30*a22);
+  a31=(a31+a33);
+  a33=casadi_sq(a31);
+  a29=(a29+a33);
+  a33=(a30*a27);
+  a13=(a13-a33);
+  a33=casadi_sq(a13);
+  a29=(a29+a33);
+  a33=(a30*a23);
+  a32=(a32+a33);
+  a33=casadi_sq(a32);
+  a29=(a29+a33);
+  a29=CLIMB_F(sqrt)(a29);
+  a20=(a20/a29);
+  a33=(a28*a20);
+  a31=(a31/a29);
+  a34=(a05*a31);
+  a33=(a33-a34);
+  a34=(a24*a27);
+  a25=(a25-a34);
+  a13=(a13/a29);
+  a34=(a25*a13);
+  a33=(a33+a34);
+  a34=(a24*a23);
+  a17=(a17+a34);
+  a32=(a32/a29);
+  a34=(a17*a32);
+  a33=(a33+a34);
+  a34=(a33*a31);
+  a05=(a05+a34);
+  a20=(a33*a20);
+  a28=(a28-a20);
+  a28=casadi_sq(a28);
+  a20=casadi_sq(a05);
+  a28=(a28+a20);
+  a20=(a33*a13);
+  a25=(a25-a20);
+  a20=casadi_sq(a25);
+  a28=(a28+a20);
+  a20=(a33*a32);
+  a17=(a17-a20);
+  a20=casadi_sq(a17);
+  a28=(a28+a20);
+  a28=CLIMB_F(sqrt)(a28);
+  a05=(a05/a28);
+  a20=casadi_sq(a01);
+  a34=(a06*a20);
+  a35=(a34*a26);
+  a02=(a02*a20);
+  a36=(a02*a03);
+  a35=(a35-a36);
+  a12=(a12*a20);
+  a36=(a12*a03);
+  a35=(a35-a36);
+  a36=arg[1][21];
+  a36=(a36*a09);
+  a37=(a36*a11);
+  a35=(a35+a37);
+  a37=arg[1][22];
+  a38=(a37*a26);
+  a08=CLIMB_F(cos)(a08);
+  a39=casadi_sq(a08);
+  a38=(a38*a39);
+  a35=(a35+a38);
+  a38=arg[1][23];
+  a38=(a38*a01);
+  a38=(a38*a26);
+  a38=(a38*a08);
+  a35=(a35+a38);
+  a05=(a05*a35);
+  a25=(a25/a28);
+  a38=arg[1][24];
+  a02=(a02*a04);
+  a38=(a38+a02);
+  a34=(a34*a11);
+  a38=(a38-a34);
+  a12=(a12*a04);
+  a38=(a38+a12);
+  a36=(a36*a26);
+  a38=(a38+a36);
+  a37=(a37*a39);
+  a37=(a37*a11);
+  a38=(a38-a37);
+  a37=arg[1][25];
+  a37=(a37*a01);
+  a37=(a37*a08);
+  a37=(a37*a11);
+  a38=(a38+a37);
+  a25=(a25*a38);
+  a05=(a05+a25);
+  a17=(a17/a28);
+  a25=arg[1][26];
+  a25=(a25*a03);
+  a37=arg[1][27];
+  a37=(a37*a09);
+  a25=(a25-a37);
+  a36=arg[1][28];
+  a36=(a36*a26);
+  a25=(a25-a36);
+  a12=arg[1][29];
+  a12=(a12*a03);
+  a25=(a25+a12);
+  a12=arg[1][30];
+  a12=(a12*a09);
+  a25=(a25-a12);
+  a03=arg[1][31];
+  a03=(a03*a09);
+  a03=(a03*a10);
+  a25=(a25+a03);
+  a03=arg[1][32];
+  a03=(a03*a07);
+  a03=(a03*a39);
+  a25=(a25+a03);
+  a03=arg[1][33];
+  a03=(a03*a01);
+  a03=(a03*a07);
+  a03=(a03*a08);
+  a25=(a25+a03);
+  a17=(a17*a25);
+  a05=(a05+a17);
+  a05=(a05/a28);
+  a16=(a16*a05);
+  a28=(a15*a35);
+  a18=(a18*a25);
+  a28=(a28+a18);
+  a16=(a16-a28);
+  a31=(a31*a35);
+  a13=(a13*a38);
+  a31=(a31-a13);
+  a32=(a32*a25);
+  a31=(a31-a32);
+  a33=(a33*a05);
+  a31=(a31+a33);
+  a31=(a31/a29);
+  a19=(a19*a31);
+  a16=(a16-a19);
+  a23=(a23*a25);
+  a22=(a22*a35);
+  a27=(a27*a38);
+  a22=(a22+a27);
+  a23=(a23-a22);
+  a24=(a24*a05);
+  a23=(a23+a24);
+  a30=(a30*a31);
+  a23=(a23-a30);
+  a23=(a23/a21);
+  a15=(a15*a23);
+  a16=(a16-a15);
+  a16=(a16/a14);
+  if (res[0]!=0) res[0][3]=a16;
+  if (res[0]!=0) res[0][4]=a31;
+  a14=(-a05);
+  if (res[0]!=0) res[0][5]=a14;
+  a14=arg[1][9];
+  if (res[0]!=0) res[0][6]=a14;
+  a14=arg[1][34];
+  a15=(a14*a05);
+  a15=(a15*a10);
+  a10=arg[1][6];
+  a10=(a10*a05);
+  a21=arg[1][17];
+  a21=(a21*a05);
+  a10=(a10+a21);
+  a10=(a10+a37);
+  a10=(a10+a36);
+  a16=(a06*a16);
+  a16=(a16*a11);
+  a10=(a10+a16);
+  a06=(a06*a31);
+  a06=(a06*a26);
+  a10=(a10+a06);
+  a10=(a10+a12);
+  a15=(a15-a10);
+  a14=(a14*a20);
+  a14=(a14*a07);
+  a15=(a15-a14);
+  a14=arg[1][35];
+  a14=(a14*a08);
+  a15=(a15*a14);
+  if (res[0]!=0) res[0][7]=a15;
+  if (res[1]!=0) res[1][0]=a09;
+  if (res[1]!=0) res[1][1]=a23;
+  if (res[1]!=0) res[1][2]=a00;
+  if (res[1]!=0) res[1][3]=a00;
+  if (res[1]!=0) res[1][4]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f31(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_fg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_fg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_fg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_fg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_fg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_fg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_fg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_fg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_fg_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_neg_fg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_fg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "pc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_fg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    case 1: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_fg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s13;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_fg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_neg_times:(p[12])->(ts_tmax[2]) */
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0][9];
+  a1=(CLIMB_R(1.)/a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a1=CLIMB_R(60.);
+  a1=(a1/a0);
+  if (res[0]!=0) res[0][1]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f32(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_times_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_times_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_times_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_times_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_times_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_times_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_times_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_times_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_times_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_neg_times_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_times_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_times_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "ts_tmax";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_times_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_times_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_times_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_times_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_neg_contact:(x[7],p[12])->(nt[2]) */
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=arg[1][0];
+  a01=arg[1][1];
+  a02=(a00+a01);
+  a03=CLIMB_R(1.);
+  a04=casadi_sq(a02);
+  a04=(a03+a04);
+  a05=arg[1][3];
+  a06=(a05*a00);
+  a07=arg[0][2];
+  a08=CLIMB_F(cos)(a07);
+  a09=(a06*a08);
+  a10=arg[1][4];
+  a11=(a10*a01);
+  a12=arg[1][10];
+  a13=arg[0][6];
+  a14=CLIMB_F(sin)(a13);
+  a15=(a12*a14);
+  a16=CLIMB_F(cos)(a15);
+  a17=(a08*a16);
+  a07=CLIMB_F(sin)(a07);
+  a15=CLIMB_F(sin)(a15);
+  a18=(a07*a15);
+  a17=(a17-a18);
+  a18=(a11*a17);
+  a09=(a09-a18);
+  a18=arg[1][2];
+  a19=(a18*a01);
+  a20=(a19*a08);
+  a09=(a09+a20);
+  a20=casadi_sq(a09);
+  a04=(a04+a20);
+  a04=CLIMB_F(sqrt)(a04);
+  a20=(a02/a04);
+  a21=(a09/a04);
+  a22=(a20*a21);
+  a23=(a20/a04);
+  a24=casadi_sq(a23);
+  a25=casadi_sq(a20);
+  a03=(a03-a25);
+  a25=casadi_sq(a03);
+  a24=(a24+a25);
+  a25=arg[1][11];
+  a26=casadi_sq(a25);
+  a24=(a24+a26);
+  a26=casadi_sq(a22);
+  a24=(a24+a26);
+  a24=CLIMB_F(sqrt)(a24);
+  a22=(a22/a24);
+  a26=arg[1][8];
+  a27=(a05*a26);
+  a27=(a27*a00);
+  a27=(a27*a07);
+  a28=arg[1][6];
+  a29=(a12*a28);
+  a30=arg[1][9];
+  a31=casadi_sq(a30);
+  a29=(a29*a31);
+  a29=(a29*a14);
+  a27=(a27-a29);
+  a29=(a10*a26);
+  a29=(a29*a01);
+  a32=(a07*a16);
+  a33=(a08*a15);
+  a32=(a32+a33);
+  a29=(a29*a32);
+  a27=(a27-a29);
+  a29=(a26*a18);
+  a29=(a29*a01);
+  a29=(a29*a07);
+  a27=(a27+a29);
+  a29=casadi_sq(a10);
+  a33=(a12*a29);
+  a33=(a33*a01);
+  a33=(a33*a31);
+  a33=(a33*a14);
+  a27=(a27-a33);
+  a33=(a12*a10);
+  a34=(a33*a18);
+  a34=(a34*a01);
+  a34=(a34*a31);
+  a34=(a34*a14);
+  a34=(a34*a16);
+  a27=(a27+a34);
+  a34=casadi_sq(a12);
+  a34=(a34*a10);
+  a35=(a34*a18);
+  a35=(a35*a01);
+  a35=(a35*a31);
+  a35=(a35*a15);
+  a13=CLIMB_F(cos)(a13);
+  a36=casadi_sq(a13);
+  a35=(a35*a36);
+  a27=(a27+a35);
+  a35=CLIMB_R(2.);
+  a35=(a35*a12);
+  a35=(a35*a10);
+  a37=(a35*a18);
+  a37=(a37*a01);
+  a37=(a37*a30);
+  a38=arg[0][5];
+  a37=(a37*a38);
+  a37=(a37*a15);
+  a37=(a37*a13);
+  a27=(a27+a37);
+  a37=(a22*a27);
+  a03=(a03/a24);
+  a15=casadi_sq(a38);
+  a39=(a11*a15);
+  a40=(a39*a32);
+  a41=(a06*a15);
+  a42=(a41*a07);
+  a40=(a40-a42);
+  a15=(a19*a15);
+  a42=(a15*a07);
+  a40=(a40-a42);
+  a33=(a33*a01);
+  a33=(a33*a31);
+  a33=(a33*a14);
+  a14=(a33*a17);
+  a40=(a40+a14);
+  a34=(a34*a01);
+  a34=(a34*a31);
+  a31=(a34*a32);
+  a31=(a31*a36);
+  a40=(a40+a31);
+  a35=(a35*a01);
+  a35=(a35*a30);
+  a35=(a35*a38);
+  a35=(a35*a32);
+  a35=(a35*a13);
+  a40=(a40+a35);
+  a35=(a03*a40);
+  a31=(a25/a24);
+  a14=(a26*a00);
+  a26=(a26*a01);
+  a14=(a14+a26);
+  a41=(a41*a08);
+  a14=(a14+a41);
+  a39=(a39*a17);
+  a14=(a14-a39);
+  a15=(a15*a08);
+  a14=(a14+a15);
+  a33=(a33*a32);
+  a14=(a14+a33);
+  a34=(a34*a36);
+  a34=(a34*a17);
+  a14=(a14-a34);
+  a34=-CLIMB_R(2.);
+  a12=(a34*a12);
+  a12=(a12*a10);
+  a12=(a12*a01);
+  a12=(a12*a30);
+  a12=(a12*a38);
+  a12=(a12*a13);
+  a12=(a12*a17);
+  a14=(a14+a12);
+  a12=(a31*a14);
+  a35=(a35+a12);
+  a37=(a37-a35);
+  a35=(a09*a20);
+  a12=arg[1][5];
+  a12=(a12+a28);
+  a05=casadi_sq(a05);
+  a05=(a05*a00);
+  a12=(a12+a05);
+  a29=(a29*a01);
+  a12=(a12+a29);
+  a29=casadi_sq(a18);
+  a29=(a29*a01);
+  a12=(a12+a29);
+  a34=(a34*a10);
+  a34=(a34*a18);
+  a34=(a34*a01);
+  a34=(a34*a16);
+  a12=(a12+a34);
+  a34=(a12*a21);
+  a35=(a35+a34);
+  a34=(a35/a04);
+  a23=(a23/a24);
+  a16=(a34*a23);
+  a01=(a35*a20);
+  a09=(a09-a01);
+  a01=(a09*a03);
+  a16=(a16+a01);
+  a06=(a06*a07);
+  a11=(a11*a32);
+  a06=(a06-a11);
+  a19=(a19*a07);
+  a06=(a06+a19);
+  a19=(a06*a31);
+  a16=(a16+a19);
+  a35=(a35*a21);
+  a12=(a12-a35);
+  a35=(a12*a22);
+  a16=(a16-a35);
+  a35=(a16*a03);
+  a09=(a09-a35);
+  a35=(a16*a23);
+  a35=(a35-a34);
+  a34=(a06*a21);
+  a04=(a34/a04);
+  a19=(a04*a23);
+  a20=(a34*a20);
+  a07=(a20*a03);
+  a19=(a19-a07);
+  a07=(a02*a31);
+  a19=(a19+a07);
+  a34=(a34*a21);
+  a34=(a06-a34);
+  a21=(a34*a22);
+  a19=(a19-a21);
+  a23=(a19*a23);
+  a23=(a23-a04);
+  a04=casadi_sq(a23);
+  a03=(a19*a03);
+  a20=(a20+a03);
+  a03=casadi_sq(a20);
+  a04=(a04+a03);
+  a03=(a19*a31);
+  a02=(a02-a03);
+  a03=casadi_sq(a02);
+  a04=(a04+a03);
+  a03=(a19*a22);
+  a34=(a34+a03);
+  a03=casadi_sq(a34);
+  a04=(a04+a03);
+  a04=CLIMB_F(sqrt)(a04);
+  a23=(a23/a04);
+  a03=(a35*a23);
+  a20=(a20/a04);
+  a21=(a09*a20);
+  a03=(a03-a21);
+  a31=(a16*a31);
+  a06=(a06-a31);
+  a02=(a02/a04);
+  a31=(a06*a02);
+  a03=(a03+a31);
+  a22=(a16*a22);
+  a12=(a12+a22);
+  a34=(a34/a04);
+  a22=(a12*a34);
+  a03=(a03+a22);
+  a22=(a03*a20);
+  a09=(a09+a22);
+  a23=(a03*a23);
+  a35=(a35-a23);
+  a35=casadi_sq(a35);
+  a23=casadi_sq(a09);
+  a35=(a35+a23);
+  a23=(a03*a02);
+  a06=(a06-a23);
+  a23=casadi_sq(a06);
+  a35=(a35+a23);
+  a23=(a03*a34);
+  a12=(a12-a23);
+  a23=casadi_sq(a12);
+  a35=(a35+a23);
+  a35=CLIMB_F(sqrt)(a35);
+  a09=(a09/a35);
+  a09=(a09*a40);
+  a06=(a06/a35);
+  a06=(a06*a14);
+  a09=(a09+a06);
+  a12=(a12/a35);
+  a12=(a12*a27);
+  a09=(a09+a12);
+  a09=(a09/a35);
+  a16=(a16*a09);
+  a37=(a37+a16);
+  a20=(a20*a40);
+  a02=(a02*a14);
+  a20=(a20-a02);
+  a34=(a34*a27);
+  a20=(a20-a34);
+  a03=(a03*a09);
+  a20=(a20+a03);
+  a20=(a20/a04);
+  a19=(a19*a20);
+  a37=(a37-a19);
+  a37=(a37/a24);
+  if (res[0]!=0) res[0][0]=a37;
+  a25=(a25*a37);
+  if (res[0]!=0) res[0][1]=a25;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f33(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_contact_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_contact_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_contact_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_contact_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_contact_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_contact_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_contact_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_contact_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_contact_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_neg_contact_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_contact_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_contact_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "nt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_contact_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_contact_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_contact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_contact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_stance_slip_neg_enabled:(x[7],p[12])->(enabled[5]) */
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[1][3];
+  a01=arg[1][0];
+  a02=(a00*a01);
+  a03=arg[0][2];
+  a04=CLIMB_F(cos)(a03);
+  a05=(a02*a04);
+  a06=arg[1][4];
+  a07=arg[1][1];
+  a08=(a06*a07);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a12=(a09*a11);
+  a13=CLIMB_F(cos)(a12);
+  a14=(a04*a13);
+  a03=CLIMB_F(sin)(a03);
+  a12=CLIMB_F(sin)(a12);
+  a15=(a03*a12);
+  a14=(a14-a15);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1][2];
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1][8];
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a18=(a18*a03);
+  a19=arg[1][6];
+  a20=(a09*a19);
+  a21=arg[1][9];
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a23=(a03*a13);
+  a24=(a04*a12);
+  a23=(a23+a24);
+  a20=(a20*a23);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a24=(a09*a20);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a18=(a18-a24);
+  a24=(a09*a06);
+  a25=(a24*a15);
+  a25=(a25*a07);
+  a25=(a25*a22);
+  a25=(a25*a11);
+  a25=(a25*a13);
+  a18=(a18+a25);
+  a25=casadi_sq(a09);
+  a25=(a25*a06);
+  a26=(a25*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a26=(a26*a12);
+  a10=CLIMB_F(cos)(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=CLIMB_R(2.);
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0][5];
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1][5];
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-CLIMB_R(2.);
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a13);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a13=(a00*a23);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a13=(a13-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a13=(a13-a19);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a11=(a24*a14);
+  a13=(a13+a11);
+  a25=(a25*a07);
+  a25=(a25*a22);
+  a22=(a25*a23);
+  a22=(a22*a27);
+  a13=(a13+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a23);
+  a26=(a26*a10);
+  a13=(a13+a26);
+  a05=(a05-a13);
+  a02=(a02*a03);
+  a08=(a08*a23);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a24=(a24*a23);
+  a01=(a01+a24);
+  a25=(a25*a27);
+  a25=(a25*a14);
+  a01=(a01-a25);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1][11];
+  a02=(a02/a01);
+  a01=(a05+a02);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=(-a01);
+  a02=(a02-a05);
+  a02=casadi_fmin(a01,a02);
+  if (res[0]!=0) res[0][3]=a02;
+  a02=(-a02);
+  a02=casadi_fmin(a02,a01);
+  if (res[0]!=0) res[0][4]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f34(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "enabled";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_fall_back_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3426,7 +10660,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_alloc_mem(void) {
@@ -3491,7 +10725,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_fall_back_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -3512,8 +10746,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_guard_impact_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_impact_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3532,7 +10766,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f36(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_alloc_mem(void) {
@@ -3597,7 +10831,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_jac_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -3618,8 +10852,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_e_reset_impact:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3719,7 +10953,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_alloc_mem(void) {
@@ -3805,8 +11039,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_reset_impact_jac:(x[7],p[11])->(dR_dx[7x7]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3995,7 +11229,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_alloc_mem(void) {
@@ -4081,8 +11315,3050 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_e_guard_motor_phase_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_impact_pulls_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f39(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_pulls_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_pulls_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_pulls_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_pulls_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_pulls_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_pulls_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_pulls_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_pulls_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_pulls_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_pulls_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_pulls_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f40(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_neg:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=CLIMB_R(1.);
+  a05=casadi_sq(a03);
+  a04=(a04+a05);
+  a05=arg[1][3];
+  a06=(a05*a01);
+  a07=CLIMB_F(cos)(a00);
+  a08=(a06*a07);
+  a09=arg[1][4];
+  a10=(a09*a02);
+  a11=arg[1][10];
+  a12=arg[0][6];
+  a13=CLIMB_F(sin)(a12);
+  a11=(a11*a13);
+  a13=CLIMB_F(cos)(a11);
+  a14=(a07*a13);
+  a00=CLIMB_F(sin)(a00);
+  a11=CLIMB_F(sin)(a11);
+  a15=(a00*a11);
+  a14=(a14-a15);
+  a14=(a10*a14);
+  a08=(a08-a14);
+  a14=arg[1][2];
+  a15=(a14*a02);
+  a16=(a15*a07);
+  a08=(a08+a16);
+  a16=casadi_sq(a08);
+  a04=(a04+a16);
+  a04=CLIMB_F(sqrt)(a04);
+  a16=(a03/a04);
+  a17=arg[0][5];
+  a18=(a17*a08);
+  a19=arg[0][3];
+  a20=(a19*a03);
+  a18=(a18+a20);
+  a20=(a16*a18);
+  a21=(a08/a04);
+  a22=arg[1][5];
+  a23=arg[1][6];
+  a22=(a22+a23);
+  a05=casadi_sq(a05);
+  a05=(a05*a01);
+  a22=(a22+a05);
+  a05=casadi_sq(a09);
+  a05=(a05*a02);
+  a22=(a22+a05);
+  a05=casadi_sq(a14);
+  a05=(a05*a02);
+  a22=(a22+a05);
+  a05=-CLIMB_R(2.);
+  a05=(a05*a09);
+  a05=(a05*a14);
+  a05=(a05*a02);
+  a05=(a05*a13);
+  a22=(a22+a05);
+  a05=(a17*a22);
+  a19=(a19*a08);
+  a05=(a05+a19);
+  a19=arg[0][4];
+  a06=(a06*a00);
+  a13=(a00*a13);
+  a07=(a07*a11);
+  a13=(a13+a07);
+  a10=(a10*a13);
+  a06=(a06-a10);
+  a15=(a15*a00);
+  a06=(a06+a15);
+  a15=(a19*a06);
+  a05=(a05+a15);
+  a15=(a21*a05);
+  a20=(a20+a15);
+  a15=(a08*a16);
+  a00=(a22*a21);
+  a15=(a15+a00);
+  a00=(a15*a16);
+  a08=(a08-a00);
+  a00=-CLIMB_R(1.);
+  a10=casadi_sq(a16);
+  a10=(a00+a10);
+  a00=(a00/a04);
+  a13=(a16*a00);
+  a07=casadi_sq(a13);
+  a11=casadi_sq(a10);
+  a07=(a07+a11);
+  a11=arg[1][11];
+  a02=casadi_sq(a11);
+  a07=(a07+a02);
+  a02=(a16*a21);
+  a14=casadi_sq(a02);
+  a07=(a07+a14);
+  a07=CLIMB_F(sqrt)(a07);
+  a10=(a10/a07);
+  a14=(a08*a10);
+  a09=(a15*a00);
+  a13=(a13/a07);
+  a01=(a09*a13);
+  a14=(a14-a01);
+  a11=(a11/a07);
+  a01=(a06*a11);
+  a14=(a14+a01);
+  a01=(a15*a21);
+  a22=(a22-a01);
+  a02=(a02/a07);
+  a01=(a22*a02);
+  a14=(a14+a01);
+  a01=(a14*a10);
+  a08=(a08-a01);
+  a01=(a14*a13);
+  a09=(a09+a01);
+  a01=(a06*a21);
+  a00=(a01*a00);
+  a23=(a03*a11);
+  a24=(a00*a13);
+  a25=(a01*a16);
+  a26=(a25*a10);
+  a24=(a24+a26);
+  a23=(a23-a24);
+  a21=(a01*a21);
+  a21=(a06-a21);
+  a24=(a21*a02);
+  a23=(a23+a24);
+  a13=(a23*a13);
+  a00=(a00+a13);
+  a13=casadi_sq(a00);
+  a24=(a23*a10);
+  a25=(a25+a24);
+  a24=casadi_sq(a25);
+  a13=(a13+a24);
+  a24=(a23*a11);
+  a24=(a03-a24);
+  a26=casadi_sq(a24);
+  a13=(a13+a26);
+  a26=(a23*a02);
+  a21=(a21-a26);
+  a26=casadi_sq(a21);
+  a13=(a13+a26);
+  a13=CLIMB_F(sqrt)(a13);
+  a00=(a00/a13);
+  a26=(a09*a00);
+  a25=(a25/a13);
+  a27=(a08*a25);
+  a26=(a26-a27);
+  a27=(a14*a11);
+  a27=(a06-a27);
+  a24=(a24/a13);
+  a28=(a27*a24);
+  a26=(a26+a28);
+  a28=(a14*a02);
+  a22=(a22-a28);
+  a21=(a21/a13);
+  a28=(a22*a21);
+  a26=(a26+a28);
+  a28=(a26*a25);
+  a08=(a08+a28);
+  a00=(a26*a00);
+  a00=(a00-a09);
+  a00=casadi_sq(a00);
+  a09=casadi_sq(a08);
+  a00=(a00+a09);
+  a09=(a26*a24);
+  a27=(a27-a09);
+  a09=casadi_sq(a27);
+  a00=(a00+a09);
+  a09=(a26*a21);
+  a22=(a22-a09);
+  a09=casadi_sq(a22);
+  a00=(a00+a09);
+  a00=CLIMB_F(sqrt)(a00);
+  a08=(a08/a00);
+  a08=(a08*a18);
+  a27=(a27/a00);
+  a17=(a17*a06);
+  a19=(a19*a03);
+  a17=(a17+a19);
+  a27=(a27*a17);
+  a08=(a08+a27);
+  a22=(a22/a00);
+  a22=(a22*a05);
+  a08=(a08+a22);
+  a08=(a08/a00);
+  a15=(a15*a08);
+  a20=(a20-a15);
+  a24=(a24*a17);
+  a25=(a25*a18);
+  a24=(a24-a25);
+  a21=(a21*a05);
+  a24=(a24+a21);
+  a26=(a26*a08);
+  a24=(a24-a26);
+  a24=(a24/a13);
+  a01=(a01*a24);
+  a20=(a20-a01);
+  a10=(a10*a18);
+  a11=(a11*a17);
+  a10=(a10+a11);
+  a02=(a02*a05);
+  a10=(a10+a02);
+  a14=(a14*a08);
+  a10=(a10-a14);
+  a23=(a23*a24);
+  a10=(a10-a23);
+  a10=(a10/a07);
+  a16=(a16*a10);
+  a20=(a20+a16);
+  a20=(a20/a04);
+  a20=(-a20);
+  if (res[0]!=0) res[0][3]=a20;
+  if (res[0]!=0) res[0][4]=a24;
+  a08=(-a08);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=CLIMB_R(3.1415926535897931e+00);
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f41(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_neg_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  casadi_real a108;
+  a000=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a000;
+  a001=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a001;
+  if (res[0]!=0) res[0][2]=a001;
+  if (res[0]!=0) res[0][3]=a001;
+  if (res[0]!=0) res[0][4]=a001;
+  if (res[0]!=0) res[0][5]=a001;
+  if (res[0]!=0) res[0][6]=a001;
+  if (res[0]!=0) res[0][7]=a001;
+  a002=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a002;
+  if (res[0]!=0) res[0][9]=a001;
+  if (res[0]!=0) res[0][10]=a001;
+  if (res[0]!=0) res[0][11]=a001;
+  if (res[0]!=0) res[0][12]=a001;
+  if (res[0]!=0) res[0][13]=a001;
+  if (res[0]!=0) res[0][14]=a001;
+  if (res[0]!=0) res[0][15]=a001;
+  if (res[0]!=0) res[0][16]=a000;
+  a003=arg[1][0];
+  a004=arg[1][1];
+  a005=(a003+a004);
+  a006=casadi_sq(a005);
+  a006=(a002+a006);
+  a007=arg[1][3];
+  a008=(a007*a003);
+  a009=arg[0][2];
+  a010=CLIMB_F(cos)(a009);
+  a011=(a008*a010);
+  a012=arg[1][4];
+  a013=(a012*a004);
+  a014=arg[1][10];
+  a015=arg[0][6];
+  a016=CLIMB_F(sin)(a015);
+  a016=(a014*a016);
+  a017=CLIMB_F(cos)(a016);
+  a018=(a010*a017);
+  a009=CLIMB_F(sin)(a009);
+  a016=CLIMB_F(sin)(a016);
+  a019=(a009*a016);
+  a018=(a018-a019);
+  a019=(a013*a018);
+  a011=(a011-a019);
+  a019=arg[1][2];
+  a020=(a019*a004);
+  a021=(a020*a010);
+  a011=(a011+a021);
+  a021=casadi_sq(a011);
+  a006=(a006+a021);
+  a006=CLIMB_F(sqrt)(a006);
+  a021=(a005/a006);
+  a022=arg[0][5];
+  a023=(a009*a017);
+  a010=(a010*a016);
+  a023=(a023+a010);
+  a010=(a013*a023);
+  a008=(a008*a009);
+  a024=(a010-a008);
+  a020=(a020*a009);
+  a024=(a024-a020);
+  a009=(a022*a024);
+  a025=(a021*a009);
+  a026=(a022*a011);
+  a027=arg[0][3];
+  a028=(a027*a005);
+  a028=(a026+a028);
+  a029=(a021/a006);
+  a030=(a011+a011);
+  a031=(a030*a024);
+  a032=(a006+a006);
+  a031=(a031/a032);
+  a033=(a029*a031);
+  a034=(a028*a033);
+  a025=(a025-a034);
+  a034=arg[1][5];
+  a035=arg[1][6];
+  a034=(a034+a035);
+  a007=casadi_sq(a007);
+  a007=(a007*a003);
+  a034=(a034+a007);
+  a007=casadi_sq(a012);
+  a007=(a007*a004);
+  a034=(a034+a007);
+  a007=casadi_sq(a019);
+  a007=(a007*a004);
+  a034=(a034+a007);
+  a007=-CLIMB_R(2.);
+  a007=(a007*a012);
+  a007=(a007*a019);
+  a007=(a007*a004);
+  a017=(a007*a017);
+  a034=(a034+a017);
+  a017=(a022*a034);
+  a004=(a027*a011);
+  a017=(a017+a004);
+  a004=arg[0][4];
+  a008=(a008-a010);
+  a008=(a008+a020);
+  a020=(a004*a008);
+  a017=(a017+a020);
+  a020=(a024/a006);
+  a010=(a011/a006);
+  a019=(a010/a006);
+  a012=(a019*a031);
+  a020=(a020-a012);
+  a012=(a017*a020);
+  a003=(a027*a024);
+  a035=(a004*a011);
+  a003=(a003+a035);
+  a035=(a010*a003);
+  a012=(a012+a035);
+  a025=(a025+a012);
+  a012=(a011*a021);
+  a035=(a034*a010);
+  a012=(a012+a035);
+  a035=(a012*a021);
+  a035=(a011-a035);
+  a036=casadi_sq(a021);
+  a036=(a000+a036);
+  a000=(a000/a006);
+  a037=(a021*a000);
+  a038=casadi_sq(a037);
+  a039=casadi_sq(a036);
+  a038=(a038+a039);
+  a039=arg[1][11];
+  a040=casadi_sq(a039);
+  a038=(a038+a040);
+  a040=(a021*a010);
+  a041=casadi_sq(a040);
+  a038=(a038+a041);
+  a038=CLIMB_F(sqrt)(a038);
+  a041=(a036/a038);
+  a042=(a035*a041);
+  a043=(a012*a000);
+  a044=(a037/a038);
+  a045=(a043*a044);
+  a042=(a042-a045);
+  a039=(a039/a038);
+  a045=(a008*a039);
+  a042=(a042+a045);
+  a045=(a012*a010);
+  a045=(a034-a045);
+  a046=(a040/a038);
+  a047=(a045*a046);
+  a042=(a042+a047);
+  a047=(a042*a041);
+  a047=(a035-a047);
+  a048=(a042*a044);
+  a048=(a043+a048);
+  a049=(a008*a010);
+  a050=(a049*a000);
+  a051=(a005*a039);
+  a052=(a050*a044);
+  a053=(a049*a021);
+  a054=(a053*a041);
+  a052=(a052+a054);
+  a051=(a051-a052);
+  a052=(a049*a010);
+  a052=(a008-a052);
+  a054=(a052*a046);
+  a051=(a051+a054);
+  a054=(a051*a044);
+  a054=(a050+a054);
+  a055=casadi_sq(a054);
+  a056=(a051*a041);
+  a056=(a053+a056);
+  a057=casadi_sq(a056);
+  a055=(a055+a057);
+  a057=(a051*a039);
+  a057=(a005-a057);
+  a058=casadi_sq(a057);
+  a055=(a055+a058);
+  a058=(a051*a046);
+  a058=(a052-a058);
+  a059=casadi_sq(a058);
+  a055=(a055+a059);
+  a055=CLIMB_F(sqrt)(a055);
+  a059=(a054/a055);
+  a060=(a048*a059);
+  a061=(a056/a055);
+  a062=(a047*a061);
+  a060=(a060-a062);
+  a062=(a042*a039);
+  a062=(a008-a062);
+  a063=(a057/a055);
+  a064=(a062*a063);
+  a060=(a060+a064);
+  a064=(a042*a046);
+  a064=(a045-a064);
+  a065=(a058/a055);
+  a066=(a064*a065);
+  a060=(a060+a066);
+  a066=(a060*a061);
+  a066=(a047+a066);
+  a067=(a060*a059);
+  a067=(a067-a048);
+  a068=casadi_sq(a067);
+  a069=casadi_sq(a066);
+  a068=(a068+a069);
+  a069=(a060*a063);
+  a069=(a062-a069);
+  a070=casadi_sq(a069);
+  a068=(a068+a070);
+  a070=(a060*a065);
+  a070=(a064-a070);
+  a071=casadi_sq(a070);
+  a068=(a068+a071);
+  a068=CLIMB_F(sqrt)(a068);
+  a071=(a066/a068);
+  a072=(a071*a028);
+  a073=(a069/a068);
+  a074=(a022*a008);
+  a075=(a004*a005);
+  a074=(a074+a075);
+  a075=(a073*a074);
+  a072=(a072+a075);
+  a075=(a070/a068);
+  a076=(a075*a017);
+  a072=(a072+a076);
+  a072=(a072/a068);
+  a076=(a021*a024);
+  a077=(a011*a033);
+  a076=(a076-a077);
+  a077=(a034*a020);
+  a076=(a076+a077);
+  a077=(a072*a076);
+  a078=(a021*a076);
+  a079=(a012*a033);
+  a078=(a078-a079);
+  a024=(a024-a078);
+  a078=(a041*a024);
+  a079=(a021+a021);
+  a080=(a079*a033);
+  a081=(a080/a038);
+  a082=(a041/a038);
+  a040=(a040+a040);
+  a083=(a021*a020);
+  a084=(a010*a033);
+  a083=(a083-a084);
+  a084=(a040*a083);
+  a037=(a037+a037);
+  a085=(a000*a033);
+  a086=(a000/a006);
+  a087=(a086*a031);
+  a088=(a021*a087);
+  a085=(a085+a088);
+  a088=(a037*a085);
+  a036=(a036+a036);
+  a080=(a036*a080);
+  a088=(a088+a080);
+  a084=(a084-a088);
+  a088=(a038+a038);
+  a084=(a084/a088);
+  a080=(a082*a084);
+  a081=(a081+a080);
+  a080=(a035*a081);
+  a078=(a078-a080);
+  a080=(a000*a076);
+  a089=(a012*a087);
+  a080=(a080-a089);
+  a089=(a044*a080);
+  a085=(a085/a038);
+  a090=(a044/a038);
+  a091=(a090*a084);
+  a085=(a085+a091);
+  a091=(a043*a085);
+  a089=(a089-a091);
+  a078=(a078-a089);
+  a089=(a039*a011);
+  a091=(a039/a038);
+  a092=(a091*a084);
+  a093=(a008*a092);
+  a089=(a089-a093);
+  a078=(a078+a089);
+  a083=(a083/a038);
+  a089=(a046/a038);
+  a093=(a089*a084);
+  a083=(a083-a093);
+  a093=(a045*a083);
+  a076=(a010*a076);
+  a094=(a012*a020);
+  a076=(a076+a094);
+  a094=(a046*a076);
+  a093=(a093-a094);
+  a078=(a078+a093);
+  a093=(a041*a078);
+  a094=(a042*a081);
+  a093=(a093-a094);
+  a024=(a024-a093);
+  a093=(a044*a078);
+  a094=(a042*a085);
+  a093=(a093-a094);
+  a080=(a080+a093);
+  a093=(a059*a080);
+  a094=(a010*a011);
+  a095=(a008*a020);
+  a095=(a094+a095);
+  a096=(a000*a095);
+  a087=(a049*a087);
+  a096=(a096-a087);
+  a087=(a010*a095);
+  a020=(a049*a020);
+  a087=(a087+a020);
+  a087=(a011-a087);
+  a020=(a046*a087);
+  a097=(a052*a083);
+  a020=(a020+a097);
+  a097=(a005*a092);
+  a098=(a044*a096);
+  a099=(a050*a085);
+  a098=(a098-a099);
+  a099=(a021*a095);
+  a100=(a049*a033);
+  a099=(a099-a100);
+  a100=(a041*a099);
+  a101=(a053*a081);
+  a100=(a100-a101);
+  a098=(a098+a100);
+  a097=(a097+a098);
+  a020=(a020-a097);
+  a097=(a044*a020);
+  a085=(a051*a085);
+  a097=(a097-a085);
+  a096=(a096+a097);
+  a097=(a096/a055);
+  a085=(a059/a055);
+  a054=(a054+a054);
+  a096=(a054*a096);
+  a056=(a056+a056);
+  a098=(a041*a020);
+  a100=(a051*a081);
+  a098=(a098-a100);
+  a099=(a099+a098);
+  a098=(a056*a099);
+  a096=(a096+a098);
+  a057=(a057+a057);
+  a098=(a039*a020);
+  a100=(a051*a092);
+  a098=(a098-a100);
+  a100=(a057*a098);
+  a096=(a096-a100);
+  a058=(a058+a058);
+  a100=(a046*a020);
+  a101=(a051*a083);
+  a100=(a100+a101);
+  a087=(a087-a100);
+  a100=(a058*a087);
+  a096=(a096+a100);
+  a100=(a055+a055);
+  a096=(a096/a100);
+  a101=(a085*a096);
+  a097=(a097-a101);
+  a101=(a048*a097);
+  a093=(a093+a101);
+  a101=(a061*a024);
+  a099=(a099/a055);
+  a102=(a061/a055);
+  a103=(a102*a096);
+  a099=(a099-a103);
+  a103=(a047*a099);
+  a101=(a101+a103);
+  a093=(a093-a101);
+  a101=(a039*a078);
+  a103=(a042*a092);
+  a101=(a101-a103);
+  a101=(a011-a101);
+  a103=(a063*a101);
+  a098=(a098/a055);
+  a104=(a063/a055);
+  a105=(a104*a096);
+  a098=(a098+a105);
+  a105=(a062*a098);
+  a103=(a103-a105);
+  a093=(a093+a103);
+  a087=(a087/a055);
+  a103=(a065/a055);
+  a105=(a103*a096);
+  a087=(a087-a105);
+  a105=(a064*a087);
+  a106=(a046*a078);
+  a107=(a042*a083);
+  a106=(a106+a107);
+  a076=(a076+a106);
+  a106=(a065*a076);
+  a105=(a105-a106);
+  a093=(a093+a105);
+  a105=(a061*a093);
+  a106=(a060*a099);
+  a105=(a105+a106);
+  a024=(a024+a105);
+  a105=(a024/a068);
+  a106=(a071/a068);
+  a067=(a067+a067);
+  a107=(a059*a093);
+  a097=(a060*a097);
+  a107=(a107+a097);
+  a107=(a107-a080);
+  a107=(a067*a107);
+  a066=(a066+a066);
+  a024=(a066*a024);
+  a107=(a107+a024);
+  a069=(a069+a069);
+  a024=(a063*a093);
+  a080=(a060*a098);
+  a024=(a024-a080);
+  a101=(a101-a024);
+  a024=(a069*a101);
+  a107=(a107+a024);
+  a070=(a070+a070);
+  a024=(a065*a093);
+  a080=(a060*a087);
+  a024=(a024+a080);
+  a076=(a076+a024);
+  a024=(a070*a076);
+  a107=(a107-a024);
+  a024=(a068+a068);
+  a107=(a107/a024);
+  a080=(a106*a107);
+  a105=(a105-a080);
+  a105=(a028*a105);
+  a080=(a071*a009);
+  a105=(a105+a080);
+  a101=(a101/a068);
+  a080=(a073/a068);
+  a097=(a080*a107);
+  a101=(a101-a097);
+  a101=(a074*a101);
+  a097=(a073*a026);
+  a101=(a101+a097);
+  a105=(a105+a101);
+  a101=(a075*a003);
+  a076=(a076/a068);
+  a097=(a075/a068);
+  a108=(a097*a107);
+  a076=(a076+a108);
+  a076=(a017*a076);
+  a101=(a101-a076);
+  a105=(a105+a101);
+  a105=(a105/a068);
+  a101=(a072/a068);
+  a107=(a101*a107);
+  a105=(a105-a107);
+  a107=(a012*a105);
+  a077=(a077+a107);
+  a025=(a025-a077);
+  a077=(a063*a074);
+  a107=(a061*a028);
+  a077=(a077-a107);
+  a107=(a065*a017);
+  a077=(a077+a107);
+  a107=(a060*a072);
+  a077=(a077-a107);
+  a077=(a077/a055);
+  a095=(a077*a095);
+  a107=(a063*a026);
+  a098=(a074*a098);
+  a107=(a107-a098);
+  a099=(a028*a099);
+  a098=(a061*a009);
+  a099=(a099+a098);
+  a107=(a107-a099);
+  a087=(a017*a087);
+  a099=(a065*a003);
+  a087=(a087+a099);
+  a107=(a107+a087);
+  a093=(a072*a093);
+  a087=(a060*a105);
+  a093=(a093+a087);
+  a107=(a107-a093);
+  a107=(a107/a055);
+  a093=(a077/a055);
+  a096=(a093*a096);
+  a107=(a107-a096);
+  a096=(a049*a107);
+  a095=(a095+a096);
+  a025=(a025-a095);
+  a009=(a041*a009);
+  a081=(a028*a081);
+  a009=(a009-a081);
+  a026=(a039*a026);
+  a092=(a074*a092);
+  a026=(a026-a092);
+  a009=(a009+a026);
+  a083=(a017*a083);
+  a003=(a046*a003);
+  a083=(a083+a003);
+  a009=(a009+a083);
+  a078=(a072*a078);
+  a083=(a042*a105);
+  a078=(a078+a083);
+  a009=(a009-a078);
+  a020=(a077*a020);
+  a078=(a051*a107);
+  a020=(a020+a078);
+  a009=(a009-a020);
+  a009=(a009/a038);
+  a020=(a041*a028);
+  a078=(a039*a074);
+  a020=(a020+a078);
+  a078=(a046*a017);
+  a020=(a020+a078);
+  a078=(a042*a072);
+  a020=(a020-a078);
+  a078=(a051*a077);
+  a020=(a020-a078);
+  a020=(a020/a038);
+  a078=(a020/a038);
+  a084=(a078*a084);
+  a009=(a009-a084);
+  a009=(a021*a009);
+  a033=(a020*a033);
+  a009=(a009-a033);
+  a025=(a025+a009);
+  a025=(a025/a006);
+  a009=(a021*a028);
+  a033=(a010*a017);
+  a009=(a009+a033);
+  a033=(a012*a072);
+  a009=(a009-a033);
+  a033=(a049*a077);
+  a009=(a009-a033);
+  a033=(a021*a020);
+  a009=(a009+a033);
+  a009=(a009/a006);
+  a009=(a009/a006);
+  a031=(a009*a031);
+  a025=(a025-a031);
+  a025=(-a025);
+  if (res[0]!=0) res[0][17]=a025;
+  if (res[0]!=0) res[0][18]=a107;
+  a105=(-a105);
+  if (res[0]!=0) res[0][19]=a105;
+  if (res[0]!=0) res[0][20]=a001;
+  if (res[0]!=0) res[0][21]=a001;
+  if (res[0]!=0) res[0][22]=a001;
+  if (res[0]!=0) res[0][23]=a001;
+  a105=(a021*a005);
+  a105=(a105+a094);
+  a094=(a071*a005);
+  a107=(a075*a011);
+  a094=(a094+a107);
+  a094=(a094/a068);
+  a107=(a012*a094);
+  a105=(a105-a107);
+  a107=(a065*a011);
+  a025=(a061*a005);
+  a107=(a107-a025);
+  a025=(a060*a094);
+  a107=(a107-a025);
+  a107=(a107/a055);
+  a025=(a049*a107);
+  a105=(a105-a025);
+  a025=(a041*a005);
+  a031=(a046*a011);
+  a025=(a025+a031);
+  a031=(a042*a094);
+  a025=(a025-a031);
+  a031=(a051*a107);
+  a025=(a025-a031);
+  a025=(a025/a038);
+  a025=(a021*a025);
+  a105=(a105+a025);
+  a105=(a105/a006);
+  a105=(-a105);
+  if (res[0]!=0) res[0][24]=a105;
+  if (res[0]!=0) res[0][25]=a107;
+  a094=(-a094);
+  if (res[0]!=0) res[0][26]=a094;
+  if (res[0]!=0) res[0][27]=a001;
+  if (res[0]!=0) res[0][28]=a001;
+  if (res[0]!=0) res[0][29]=a001;
+  if (res[0]!=0) res[0][30]=a001;
+  a094=(a010*a008);
+  a107=(a073*a005);
+  a105=(a075*a008);
+  a107=(a107+a105);
+  a107=(a107/a068);
+  a105=(a012*a107);
+  a094=(a094-a105);
+  a105=(a063*a005);
+  a025=(a065*a008);
+  a105=(a105+a025);
+  a025=(a060*a107);
+  a105=(a105-a025);
+  a105=(a105/a055);
+  a025=(a049*a105);
+  a094=(a094-a025);
+  a025=(a039*a005);
+  a031=(a046*a008);
+  a025=(a025+a031);
+  a031=(a042*a107);
+  a025=(a025-a031);
+  a031=(a051*a105);
+  a025=(a025-a031);
+  a025=(a025/a038);
+  a025=(a021*a025);
+  a094=(a094+a025);
+  a094=(a094/a006);
+  a094=(-a094);
+  if (res[0]!=0) res[0][31]=a094;
+  if (res[0]!=0) res[0][32]=a105;
+  a107=(-a107);
+  if (res[0]!=0) res[0][33]=a107;
+  if (res[0]!=0) res[0][34]=a001;
+  if (res[0]!=0) res[0][35]=a001;
+  if (res[0]!=0) res[0][36]=a001;
+  if (res[0]!=0) res[0][37]=a001;
+  a107=(a021*a011);
+  a105=(a010*a034);
+  a107=(a107+a105);
+  a105=(a071*a011);
+  a094=(a073*a008);
+  a105=(a105+a094);
+  a094=(a075*a034);
+  a105=(a105+a094);
+  a105=(a105/a068);
+  a094=(a012*a105);
+  a107=(a107-a094);
+  a094=(a063*a008);
+  a025=(a061*a011);
+  a094=(a094-a025);
+  a025=(a065*a034);
+  a094=(a094+a025);
+  a025=(a060*a105);
+  a094=(a094-a025);
+  a094=(a094/a055);
+  a025=(a049*a094);
+  a107=(a107-a025);
+  a025=(a041*a011);
+  a031=(a039*a008);
+  a025=(a025+a031);
+  a031=(a046*a034);
+  a025=(a025+a031);
+  a031=(a042*a105);
+  a025=(a025-a031);
+  a031=(a051*a094);
+  a025=(a025-a031);
+  a025=(a025/a038);
+  a025=(a021*a025);
+  a107=(a107+a025);
+  a107=(a107/a006);
+  a107=(-a107);
+  if (res[0]!=0) res[0][38]=a107;
+  if (res[0]!=0) res[0][39]=a094;
+  a105=(-a105);
+  if (res[0]!=0) res[0][40]=a105;
+  if (res[0]!=0) res[0][41]=a001;
+  if (res[0]!=0) res[0][42]=a001;
+  if (res[0]!=0) res[0][43]=a001;
+  if (res[0]!=0) res[0][44]=a001;
+  a015=CLIMB_F(cos)(a015);
+  a014=(a014*a015);
+  a023=(a023*a014);
+  a023=(a013*a023);
+  a015=(a022*a023);
+  a001=(a021*a015);
+  a030=(a030*a023);
+  a030=(a030/a032);
+  a029=(a029*a030);
+  a032=(a028*a029);
+  a001=(a001-a032);
+  a032=(a023/a006);
+  a019=(a019*a030);
+  a032=(a032-a019);
+  a019=(a017*a032);
+  a027=(a027*a023);
+  a016=(a016*a014);
+  a007=(a007*a016);
+  a016=(a022*a007);
+  a027=(a027-a016);
+  a018=(a018*a014);
+  a013=(a013*a018);
+  a004=(a004*a013);
+  a027=(a027-a004);
+  a004=(a010*a027);
+  a019=(a019+a004);
+  a001=(a001+a019);
+  a019=(a021*a023);
+  a011=(a011*a029);
+  a019=(a019-a011);
+  a034=(a034*a032);
+  a011=(a010*a007);
+  a034=(a034-a011);
+  a019=(a019+a034);
+  a034=(a072*a019);
+  a011=(a021*a019);
+  a004=(a012*a029);
+  a011=(a011-a004);
+  a023=(a023-a011);
+  a011=(a041*a023);
+  a079=(a079*a029);
+  a004=(a079/a038);
+  a018=(a021*a032);
+  a014=(a010*a029);
+  a018=(a018-a014);
+  a040=(a040*a018);
+  a014=(a000*a029);
+  a086=(a086*a030);
+  a016=(a021*a086);
+  a014=(a014+a016);
+  a037=(a037*a014);
+  a036=(a036*a079);
+  a037=(a037+a036);
+  a040=(a040-a037);
+  a040=(a040/a088);
+  a082=(a082*a040);
+  a004=(a004+a082);
+  a035=(a035*a004);
+  a011=(a011-a035);
+  a035=(a000*a019);
+  a082=(a012*a086);
+  a035=(a035-a082);
+  a082=(a044*a035);
+  a014=(a014/a038);
+  a090=(a090*a040);
+  a014=(a014+a090);
+  a043=(a043*a014);
+  a082=(a082-a043);
+  a011=(a011-a082);
+  a082=(a039*a013);
+  a091=(a091*a040);
+  a043=(a008*a091);
+  a082=(a082+a043);
+  a011=(a011-a082);
+  a018=(a018/a038);
+  a089=(a089*a040);
+  a018=(a018-a089);
+  a045=(a045*a018);
+  a019=(a010*a019);
+  a089=(a012*a032);
+  a019=(a019+a089);
+  a007=(a007+a019);
+  a019=(a046*a007);
+  a045=(a045-a019);
+  a011=(a011+a045);
+  a045=(a041*a011);
+  a019=(a042*a004);
+  a045=(a045-a019);
+  a023=(a023-a045);
+  a045=(a044*a011);
+  a019=(a042*a014);
+  a045=(a045-a019);
+  a035=(a035+a045);
+  a045=(a059*a035);
+  a008=(a008*a032);
+  a019=(a010*a013);
+  a008=(a008-a019);
+  a000=(a000*a008);
+  a086=(a049*a086);
+  a000=(a000-a086);
+  a052=(a052*a018);
+  a010=(a010*a008);
+  a032=(a049*a032);
+  a010=(a010+a032);
+  a010=(a013+a010);
+  a032=(a046*a010);
+  a052=(a052-a032);
+  a005=(a005*a091);
+  a032=(a044*a000);
+  a050=(a050*a014);
+  a032=(a032-a050);
+  a050=(a021*a008);
+  a086=(a049*a029);
+  a050=(a050-a086);
+  a086=(a041*a050);
+  a053=(a053*a004);
+  a086=(a086-a053);
+  a032=(a032+a086);
+  a005=(a005+a032);
+  a052=(a052-a005);
+  a044=(a044*a052);
+  a014=(a051*a014);
+  a044=(a044-a014);
+  a000=(a000+a044);
+  a044=(a000/a055);
+  a054=(a054*a000);
+  a000=(a041*a052);
+  a014=(a051*a004);
+  a000=(a000-a014);
+  a050=(a050+a000);
+  a056=(a056*a050);
+  a054=(a054+a056);
+  a056=(a039*a052);
+  a000=(a051*a091);
+  a056=(a056-a000);
+  a057=(a057*a056);
+  a054=(a054-a057);
+  a057=(a046*a052);
+  a000=(a051*a018);
+  a057=(a057+a000);
+  a010=(a010+a057);
+  a058=(a058*a010);
+  a054=(a054-a058);
+  a054=(a054/a100);
+  a085=(a085*a054);
+  a044=(a044-a085);
+  a048=(a048*a044);
+  a045=(a045+a048);
+  a048=(a061*a023);
+  a050=(a050/a055);
+  a102=(a102*a054);
+  a050=(a050-a102);
+  a047=(a047*a050);
+  a048=(a048+a047);
+  a045=(a045-a048);
+  a048=(a039*a011);
+  a047=(a042*a091);
+  a048=(a048-a047);
+  a048=(a013+a048);
+  a047=(a063*a048);
+  a056=(a056/a055);
+  a104=(a104*a054);
+  a056=(a056+a104);
+  a062=(a062*a056);
+  a047=(a047+a062);
+  a045=(a045-a047);
+  a047=(a046*a011);
+  a062=(a042*a018);
+  a047=(a047+a062);
+  a007=(a007+a047);
+  a047=(a065*a007);
+  a010=(a010/a055);
+  a103=(a103*a054);
+  a010=(a010+a103);
+  a064=(a064*a010);
+  a047=(a047+a064);
+  a045=(a045-a047);
+  a047=(a061*a045);
+  a064=(a060*a050);
+  a047=(a047+a064);
+  a023=(a023+a047);
+  a047=(a023/a068);
+  a059=(a059*a045);
+  a044=(a060*a044);
+  a059=(a059+a044);
+  a059=(a059-a035);
+  a067=(a067*a059);
+  a066=(a066*a023);
+  a067=(a067+a066);
+  a066=(a063*a045);
+  a023=(a060*a056);
+  a066=(a066-a023);
+  a048=(a048+a066);
+  a069=(a069*a048);
+  a067=(a067-a069);
+  a069=(a065*a045);
+  a066=(a060*a010);
+  a069=(a069-a066);
+  a007=(a007+a069);
+  a070=(a070*a007);
+  a067=(a067-a070);
+  a067=(a067/a024);
+  a106=(a106*a067);
+  a047=(a047-a106);
+  a047=(a028*a047);
+  a071=(a071*a015);
+  a047=(a047+a071);
+  a048=(a048/a068);
+  a080=(a080*a067);
+  a048=(a048+a080);
+  a048=(a074*a048);
+  a022=(a022*a013);
+  a073=(a073*a022);
+  a048=(a048+a073);
+  a047=(a047-a048);
+  a075=(a075*a027);
+  a007=(a007/a068);
+  a097=(a097*a067);
+  a007=(a007+a097);
+  a007=(a017*a007);
+  a075=(a075-a007);
+  a047=(a047+a075);
+  a047=(a047/a068);
+  a101=(a101*a067);
+  a047=(a047-a101);
+  a012=(a012*a047);
+  a034=(a034+a012);
+  a001=(a001-a034);
+  a008=(a077*a008);
+  a065=(a065*a027);
+  a010=(a017*a010);
+  a065=(a065-a010);
+  a056=(a074*a056);
+  a063=(a063*a022);
+  a056=(a056+a063);
+  a050=(a028*a050);
+  a061=(a061*a015);
+  a050=(a050+a061);
+  a056=(a056+a050);
+  a065=(a065-a056);
+  a045=(a072*a045);
+  a060=(a060*a047);
+  a045=(a045+a060);
+  a065=(a065-a045);
+  a065=(a065/a055);
+  a093=(a093*a054);
+  a065=(a065-a093);
+  a049=(a049*a065);
+  a008=(a008+a049);
+  a001=(a001-a008);
+  a041=(a041*a015);
+  a028=(a028*a004);
+  a041=(a041-a028);
+  a074=(a074*a091);
+  a039=(a039*a022);
+  a074=(a074+a039);
+  a041=(a041-a074);
+  a017=(a017*a018);
+  a046=(a046*a027);
+  a017=(a017+a046);
+  a041=(a041+a017);
+  a072=(a072*a011);
+  a042=(a042*a047);
+  a072=(a072+a042);
+  a041=(a041-a072);
+  a077=(a077*a052);
+  a051=(a051*a065);
+  a077=(a077+a051);
+  a041=(a041-a077);
+  a041=(a041/a038);
+  a078=(a078*a040);
+  a041=(a041-a078);
+  a021=(a021*a041);
+  a020=(a020*a029);
+  a021=(a021-a020);
+  a001=(a001+a021);
+  a001=(a001/a006);
+  a009=(a009*a030);
+  a001=(a001-a009);
+  a001=(-a001);
+  if (res[0]!=0) res[0][45]=a001;
+  if (res[0]!=0) res[0][46]=a065;
+  a047=(-a047);
+  if (res[0]!=0) res[0][47]=a047;
+  if (res[0]!=0) res[0][48]=a002;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f42(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f43(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_pos:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=CLIMB_R(1.);
+  a05=casadi_sq(a03);
+  a04=(a04+a05);
+  a05=arg[1][3];
+  a06=(a05*a01);
+  a07=CLIMB_F(cos)(a00);
+  a08=(a06*a07);
+  a09=arg[1][4];
+  a10=(a09*a02);
+  a11=arg[1][10];
+  a12=arg[0][6];
+  a13=CLIMB_F(sin)(a12);
+  a11=(a11*a13);
+  a13=CLIMB_F(cos)(a11);
+  a14=(a07*a13);
+  a00=CLIMB_F(sin)(a00);
+  a11=CLIMB_F(sin)(a11);
+  a15=(a00*a11);
+  a14=(a14-a15);
+  a14=(a10*a14);
+  a08=(a08-a14);
+  a14=arg[1][2];
+  a15=(a14*a02);
+  a16=(a15*a07);
+  a08=(a08+a16);
+  a16=casadi_sq(a08);
+  a04=(a04+a16);
+  a04=CLIMB_F(sqrt)(a04);
+  a16=(a03/a04);
+  a17=arg[0][5];
+  a18=(a17*a08);
+  a19=arg[0][3];
+  a20=(a19*a03);
+  a18=(a18+a20);
+  a20=(a16*a18);
+  a21=(a08/a04);
+  a22=arg[1][5];
+  a23=arg[1][6];
+  a22=(a22+a23);
+  a05=casadi_sq(a05);
+  a05=(a05*a01);
+  a22=(a22+a05);
+  a05=casadi_sq(a09);
+  a05=(a05*a02);
+  a22=(a22+a05);
+  a05=casadi_sq(a14);
+  a05=(a05*a02);
+  a22=(a22+a05);
+  a05=-CLIMB_R(2.);
+  a05=(a05*a09);
+  a05=(a05*a14);
+  a05=(a05*a02);
+  a05=(a05*a13);
+  a22=(a22+a05);
+  a05=(a17*a22);
+  a19=(a19*a08);
+  a05=(a05+a19);
+  a19=arg[0][4];
+  a06=(a06*a00);
+  a13=(a00*a13);
+  a07=(a07*a11);
+  a13=(a13+a07);
+  a10=(a10*a13);
+  a06=(a06-a10);
+  a15=(a15*a00);
+  a06=(a06+a15);
+  a15=(a19*a06);
+  a05=(a05+a15);
+  a15=(a21*a05);
+  a20=(a20+a15);
+  a15=(a08*a16);
+  a00=(a22*a21);
+  a15=(a15+a00);
+  a00=(a15*a16);
+  a08=(a08-a00);
+  a00=-CLIMB_R(1.);
+  a10=casadi_sq(a16);
+  a10=(a00+a10);
+  a00=(a00/a04);
+  a13=(a16*a00);
+  a07=casadi_sq(a13);
+  a11=casadi_sq(a10);
+  a07=(a07+a11);
+  a11=arg[1][11];
+  a02=casadi_sq(a11);
+  a07=(a07+a02);
+  a02=(a16*a21);
+  a14=casadi_sq(a02);
+  a07=(a07+a14);
+  a07=CLIMB_F(sqrt)(a07);
+  a10=(a10/a07);
+  a14=(a08*a10);
+  a09=(a15*a00);
+  a13=(a13/a07);
+  a01=(a09*a13);
+  a14=(a14-a01);
+  a11=(a11/a07);
+  a01=(a06*a11);
+  a14=(a14-a01);
+  a01=(a15*a21);
+  a22=(a22-a01);
+  a02=(a02/a07);
+  a01=(a22*a02);
+  a14=(a14+a01);
+  a01=(a14*a10);
+  a08=(a08-a01);
+  a01=(a14*a13);
+  a09=(a09+a01);
+  a01=(a06*a21);
+  a00=(a01*a00);
+  a21=(a01*a21);
+  a21=(a06-a21);
+  a23=(a21*a02);
+  a24=(a00*a13);
+  a25=(a01*a16);
+  a26=(a25*a10);
+  a24=(a24+a26);
+  a26=(a03*a11);
+  a24=(a24+a26);
+  a23=(a23-a24);
+  a13=(a23*a13);
+  a00=(a00+a13);
+  a13=casadi_sq(a00);
+  a24=(a23*a10);
+  a25=(a25+a24);
+  a24=casadi_sq(a25);
+  a13=(a13+a24);
+  a24=(a23*a11);
+  a24=(a03+a24);
+  a26=casadi_sq(a24);
+  a13=(a13+a26);
+  a26=(a23*a02);
+  a21=(a21-a26);
+  a26=casadi_sq(a21);
+  a13=(a13+a26);
+  a13=CLIMB_F(sqrt)(a13);
+  a00=(a00/a13);
+  a26=(a09*a00);
+  a25=(a25/a13);
+  a27=(a08*a25);
+  a26=(a26-a27);
+  a27=(a14*a11);
+  a27=(a06+a27);
+  a24=(a24/a13);
+  a28=(a27*a24);
+  a26=(a26+a28);
+  a28=(a14*a02);
+  a22=(a22-a28);
+  a21=(a21/a13);
+  a28=(a22*a21);
+  a26=(a26+a28);
+  a28=(a26*a25);
+  a08=(a08+a28);
+  a00=(a26*a00);
+  a00=(a00-a09);
+  a00=casadi_sq(a00);
+  a09=casadi_sq(a08);
+  a00=(a00+a09);
+  a09=(a26*a24);
+  a27=(a27-a09);
+  a09=casadi_sq(a27);
+  a00=(a00+a09);
+  a09=(a26*a21);
+  a22=(a22-a09);
+  a09=casadi_sq(a22);
+  a00=(a00+a09);
+  a00=CLIMB_F(sqrt)(a00);
+  a08=(a08/a00);
+  a08=(a08*a18);
+  a27=(a27/a00);
+  a17=(a17*a06);
+  a19=(a19*a03);
+  a17=(a17+a19);
+  a27=(a27*a17);
+  a08=(a08+a27);
+  a22=(a22/a00);
+  a22=(a22*a05);
+  a08=(a08+a22);
+  a08=(a08/a00);
+  a15=(a15*a08);
+  a20=(a20-a15);
+  a24=(a24*a17);
+  a25=(a25*a18);
+  a24=(a24-a25);
+  a21=(a21*a05);
+  a24=(a24+a21);
+  a26=(a26*a08);
+  a24=(a24-a26);
+  a24=(a24/a13);
+  a01=(a01*a24);
+  a20=(a20-a01);
+  a10=(a10*a18);
+  a11=(a11*a17);
+  a10=(a10-a11);
+  a02=(a02*a05);
+  a10=(a10+a02);
+  a14=(a14*a08);
+  a10=(a10-a14);
+  a23=(a23*a24);
+  a10=(a10-a23);
+  a10=(a10/a07);
+  a16=(a16*a10);
+  a20=(a20+a16);
+  a20=(a20/a04);
+  a20=(-a20);
+  if (res[0]!=0) res[0][3]=a20;
+  if (res[0]!=0) res[0][4]=a24;
+  a08=(-a08);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=CLIMB_R(3.1415926535897931e+00);
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f44(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_pos_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  casadi_real a108;
+  a000=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a000;
+  a001=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a001;
+  if (res[0]!=0) res[0][2]=a001;
+  if (res[0]!=0) res[0][3]=a001;
+  if (res[0]!=0) res[0][4]=a001;
+  if (res[0]!=0) res[0][5]=a001;
+  if (res[0]!=0) res[0][6]=a001;
+  if (res[0]!=0) res[0][7]=a001;
+  a002=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a002;
+  if (res[0]!=0) res[0][9]=a001;
+  if (res[0]!=0) res[0][10]=a001;
+  if (res[0]!=0) res[0][11]=a001;
+  if (res[0]!=0) res[0][12]=a001;
+  if (res[0]!=0) res[0][13]=a001;
+  if (res[0]!=0) res[0][14]=a001;
+  if (res[0]!=0) res[0][15]=a001;
+  if (res[0]!=0) res[0][16]=a000;
+  a003=arg[1][0];
+  a004=arg[1][1];
+  a005=(a003+a004);
+  a006=casadi_sq(a005);
+  a006=(a002+a006);
+  a007=arg[1][3];
+  a008=(a007*a003);
+  a009=arg[0][2];
+  a010=CLIMB_F(cos)(a009);
+  a011=(a008*a010);
+  a012=arg[1][4];
+  a013=(a012*a004);
+  a014=arg[1][10];
+  a015=arg[0][6];
+  a016=CLIMB_F(sin)(a015);
+  a016=(a014*a016);
+  a017=CLIMB_F(cos)(a016);
+  a018=(a010*a017);
+  a009=CLIMB_F(sin)(a009);
+  a016=CLIMB_F(sin)(a016);
+  a019=(a009*a016);
+  a018=(a018-a019);
+  a019=(a013*a018);
+  a011=(a011-a019);
+  a019=arg[1][2];
+  a020=(a019*a004);
+  a021=(a020*a010);
+  a011=(a011+a021);
+  a021=casadi_sq(a011);
+  a006=(a006+a021);
+  a006=CLIMB_F(sqrt)(a006);
+  a021=(a005/a006);
+  a022=arg[0][5];
+  a023=(a009*a017);
+  a010=(a010*a016);
+  a023=(a023+a010);
+  a010=(a013*a023);
+  a008=(a008*a009);
+  a024=(a010-a008);
+  a020=(a020*a009);
+  a024=(a024-a020);
+  a009=(a022*a024);
+  a025=(a021*a009);
+  a026=(a022*a011);
+  a027=arg[0][3];
+  a028=(a027*a005);
+  a028=(a026+a028);
+  a029=(a021/a006);
+  a030=(a011+a011);
+  a031=(a030*a024);
+  a032=(a006+a006);
+  a031=(a031/a032);
+  a033=(a029*a031);
+  a034=(a028*a033);
+  a025=(a025-a034);
+  a034=arg[1][5];
+  a035=arg[1][6];
+  a034=(a034+a035);
+  a007=casadi_sq(a007);
+  a007=(a007*a003);
+  a034=(a034+a007);
+  a007=casadi_sq(a012);
+  a007=(a007*a004);
+  a034=(a034+a007);
+  a007=casadi_sq(a019);
+  a007=(a007*a004);
+  a034=(a034+a007);
+  a007=-CLIMB_R(2.);
+  a007=(a007*a012);
+  a007=(a007*a019);
+  a007=(a007*a004);
+  a017=(a007*a017);
+  a034=(a034+a017);
+  a017=(a022*a034);
+  a004=(a027*a011);
+  a017=(a017+a004);
+  a004=arg[0][4];
+  a008=(a008-a010);
+  a008=(a008+a020);
+  a020=(a004*a008);
+  a017=(a017+a020);
+  a020=(a024/a006);
+  a010=(a011/a006);
+  a019=(a010/a006);
+  a012=(a019*a031);
+  a020=(a020-a012);
+  a012=(a017*a020);
+  a003=(a027*a024);
+  a035=(a004*a011);
+  a003=(a003+a035);
+  a035=(a010*a003);
+  a012=(a012+a035);
+  a025=(a025+a012);
+  a012=(a011*a021);
+  a035=(a034*a010);
+  a012=(a012+a035);
+  a035=(a012*a021);
+  a035=(a011-a035);
+  a036=casadi_sq(a021);
+  a036=(a000+a036);
+  a000=(a000/a006);
+  a037=(a021*a000);
+  a038=casadi_sq(a037);
+  a039=casadi_sq(a036);
+  a038=(a038+a039);
+  a039=arg[1][11];
+  a040=casadi_sq(a039);
+  a038=(a038+a040);
+  a040=(a021*a010);
+  a041=casadi_sq(a040);
+  a038=(a038+a041);
+  a038=CLIMB_F(sqrt)(a038);
+  a041=(a036/a038);
+  a042=(a035*a041);
+  a043=(a012*a000);
+  a044=(a037/a038);
+  a045=(a043*a044);
+  a042=(a042-a045);
+  a039=(a039/a038);
+  a045=(a008*a039);
+  a042=(a042-a045);
+  a045=(a012*a010);
+  a045=(a034-a045);
+  a046=(a040/a038);
+  a047=(a045*a046);
+  a042=(a042+a047);
+  a047=(a042*a041);
+  a047=(a035-a047);
+  a048=(a042*a044);
+  a048=(a043+a048);
+  a049=(a008*a010);
+  a050=(a049*a000);
+  a051=(a049*a010);
+  a051=(a008-a051);
+  a052=(a051*a046);
+  a053=(a050*a044);
+  a054=(a049*a021);
+  a055=(a054*a041);
+  a053=(a053+a055);
+  a055=(a005*a039);
+  a053=(a053+a055);
+  a052=(a052-a053);
+  a053=(a052*a044);
+  a053=(a050+a053);
+  a055=casadi_sq(a053);
+  a056=(a052*a041);
+  a056=(a054+a056);
+  a057=casadi_sq(a056);
+  a055=(a055+a057);
+  a057=(a052*a039);
+  a057=(a005+a057);
+  a058=casadi_sq(a057);
+  a055=(a055+a058);
+  a058=(a052*a046);
+  a058=(a051-a058);
+  a059=casadi_sq(a058);
+  a055=(a055+a059);
+  a055=CLIMB_F(sqrt)(a055);
+  a059=(a053/a055);
+  a060=(a048*a059);
+  a061=(a056/a055);
+  a062=(a047*a061);
+  a060=(a060-a062);
+  a062=(a042*a039);
+  a062=(a008+a062);
+  a063=(a057/a055);
+  a064=(a062*a063);
+  a060=(a060+a064);
+  a064=(a042*a046);
+  a064=(a045-a064);
+  a065=(a058/a055);
+  a066=(a064*a065);
+  a060=(a060+a066);
+  a066=(a060*a061);
+  a066=(a047+a066);
+  a067=(a060*a059);
+  a067=(a067-a048);
+  a068=casadi_sq(a067);
+  a069=casadi_sq(a066);
+  a068=(a068+a069);
+  a069=(a060*a063);
+  a069=(a062-a069);
+  a070=casadi_sq(a069);
+  a068=(a068+a070);
+  a070=(a060*a065);
+  a070=(a064-a070);
+  a071=casadi_sq(a070);
+  a068=(a068+a071);
+  a068=CLIMB_F(sqrt)(a068);
+  a071=(a066/a068);
+  a072=(a071*a028);
+  a073=(a069/a068);
+  a074=(a022*a008);
+  a075=(a004*a005);
+  a074=(a074+a075);
+  a075=(a073*a074);
+  a072=(a072+a075);
+  a075=(a070/a068);
+  a076=(a075*a017);
+  a072=(a072+a076);
+  a072=(a072/a068);
+  a076=(a021*a024);
+  a077=(a011*a033);
+  a076=(a076-a077);
+  a077=(a034*a020);
+  a076=(a076+a077);
+  a077=(a072*a076);
+  a078=(a021*a076);
+  a079=(a012*a033);
+  a078=(a078-a079);
+  a024=(a024-a078);
+  a078=(a041*a024);
+  a079=(a021+a021);
+  a080=(a079*a033);
+  a081=(a080/a038);
+  a082=(a041/a038);
+  a040=(a040+a040);
+  a083=(a021*a020);
+  a084=(a010*a033);
+  a083=(a083-a084);
+  a084=(a040*a083);
+  a037=(a037+a037);
+  a085=(a000*a033);
+  a086=(a000/a006);
+  a087=(a086*a031);
+  a088=(a021*a087);
+  a085=(a085+a088);
+  a088=(a037*a085);
+  a036=(a036+a036);
+  a080=(a036*a080);
+  a088=(a088+a080);
+  a084=(a084-a088);
+  a088=(a038+a038);
+  a084=(a084/a088);
+  a080=(a082*a084);
+  a081=(a081+a080);
+  a080=(a035*a081);
+  a078=(a078-a080);
+  a080=(a000*a076);
+  a089=(a012*a087);
+  a080=(a080-a089);
+  a089=(a044*a080);
+  a085=(a085/a038);
+  a090=(a044/a038);
+  a091=(a090*a084);
+  a085=(a085+a091);
+  a091=(a043*a085);
+  a089=(a089-a091);
+  a078=(a078-a089);
+  a089=(a039*a011);
+  a091=(a039/a038);
+  a092=(a091*a084);
+  a093=(a008*a092);
+  a089=(a089-a093);
+  a078=(a078-a089);
+  a083=(a083/a038);
+  a089=(a046/a038);
+  a093=(a089*a084);
+  a083=(a083-a093);
+  a093=(a045*a083);
+  a076=(a010*a076);
+  a094=(a012*a020);
+  a076=(a076+a094);
+  a094=(a046*a076);
+  a093=(a093-a094);
+  a078=(a078+a093);
+  a093=(a041*a078);
+  a094=(a042*a081);
+  a093=(a093-a094);
+  a024=(a024-a093);
+  a093=(a044*a078);
+  a094=(a042*a085);
+  a093=(a093-a094);
+  a080=(a080+a093);
+  a093=(a059*a080);
+  a094=(a010*a011);
+  a095=(a008*a020);
+  a095=(a094+a095);
+  a096=(a000*a095);
+  a087=(a049*a087);
+  a096=(a096-a087);
+  a087=(a010*a095);
+  a020=(a049*a020);
+  a087=(a087+a020);
+  a087=(a011-a087);
+  a020=(a046*a087);
+  a097=(a051*a083);
+  a020=(a020+a097);
+  a097=(a044*a096);
+  a098=(a050*a085);
+  a097=(a097-a098);
+  a098=(a021*a095);
+  a099=(a049*a033);
+  a098=(a098-a099);
+  a099=(a041*a098);
+  a100=(a054*a081);
+  a099=(a099-a100);
+  a097=(a097+a099);
+  a099=(a005*a092);
+  a097=(a097-a099);
+  a020=(a020-a097);
+  a097=(a044*a020);
+  a085=(a052*a085);
+  a097=(a097-a085);
+  a096=(a096+a097);
+  a097=(a096/a055);
+  a085=(a059/a055);
+  a053=(a053+a053);
+  a096=(a053*a096);
+  a056=(a056+a056);
+  a099=(a041*a020);
+  a100=(a052*a081);
+  a099=(a099-a100);
+  a098=(a098+a099);
+  a099=(a056*a098);
+  a096=(a096+a099);
+  a057=(a057+a057);
+  a099=(a039*a020);
+  a100=(a052*a092);
+  a099=(a099-a100);
+  a100=(a057*a099);
+  a096=(a096+a100);
+  a058=(a058+a058);
+  a100=(a046*a020);
+  a101=(a052*a083);
+  a100=(a100+a101);
+  a087=(a087-a100);
+  a100=(a058*a087);
+  a096=(a096+a100);
+  a100=(a055+a055);
+  a096=(a096/a100);
+  a101=(a085*a096);
+  a097=(a097-a101);
+  a101=(a048*a097);
+  a093=(a093+a101);
+  a101=(a061*a024);
+  a098=(a098/a055);
+  a102=(a061/a055);
+  a103=(a102*a096);
+  a098=(a098-a103);
+  a103=(a047*a098);
+  a101=(a101+a103);
+  a093=(a093-a101);
+  a101=(a039*a078);
+  a103=(a042*a092);
+  a101=(a101-a103);
+  a101=(a011+a101);
+  a103=(a063*a101);
+  a099=(a099/a055);
+  a104=(a063/a055);
+  a105=(a104*a096);
+  a099=(a099-a105);
+  a105=(a062*a099);
+  a103=(a103+a105);
+  a093=(a093+a103);
+  a087=(a087/a055);
+  a103=(a065/a055);
+  a105=(a103*a096);
+  a087=(a087-a105);
+  a105=(a064*a087);
+  a106=(a046*a078);
+  a107=(a042*a083);
+  a106=(a106+a107);
+  a076=(a076+a106);
+  a106=(a065*a076);
+  a105=(a105-a106);
+  a093=(a093+a105);
+  a105=(a061*a093);
+  a106=(a060*a098);
+  a105=(a105+a106);
+  a024=(a024+a105);
+  a105=(a024/a068);
+  a106=(a071/a068);
+  a067=(a067+a067);
+  a107=(a059*a093);
+  a097=(a060*a097);
+  a107=(a107+a097);
+  a107=(a107-a080);
+  a107=(a067*a107);
+  a066=(a066+a066);
+  a024=(a066*a024);
+  a107=(a107+a024);
+  a069=(a069+a069);
+  a024=(a063*a093);
+  a080=(a060*a099);
+  a024=(a024+a080);
+  a101=(a101-a024);
+  a024=(a069*a101);
+  a107=(a107+a024);
+  a070=(a070+a070);
+  a024=(a065*a093);
+  a080=(a060*a087);
+  a024=(a024+a080);
+  a076=(a076+a024);
+  a024=(a070*a076);
+  a107=(a107-a024);
+  a024=(a068+a068);
+  a107=(a107/a024);
+  a080=(a106*a107);
+  a105=(a105-a080);
+  a105=(a028*a105);
+  a080=(a071*a009);
+  a105=(a105+a080);
+  a101=(a101/a068);
+  a080=(a073/a068);
+  a097=(a080*a107);
+  a101=(a101-a097);
+  a101=(a074*a101);
+  a097=(a073*a026);
+  a101=(a101+a097);
+  a105=(a105+a101);
+  a101=(a075*a003);
+  a076=(a076/a068);
+  a097=(a075/a068);
+  a108=(a097*a107);
+  a076=(a076+a108);
+  a076=(a017*a076);
+  a101=(a101-a076);
+  a105=(a105+a101);
+  a105=(a105/a068);
+  a101=(a072/a068);
+  a107=(a101*a107);
+  a105=(a105-a107);
+  a107=(a012*a105);
+  a077=(a077+a107);
+  a025=(a025-a077);
+  a077=(a063*a074);
+  a107=(a061*a028);
+  a077=(a077-a107);
+  a107=(a065*a017);
+  a077=(a077+a107);
+  a107=(a060*a072);
+  a077=(a077-a107);
+  a077=(a077/a055);
+  a095=(a077*a095);
+  a099=(a074*a099);
+  a107=(a063*a026);
+  a099=(a099+a107);
+  a098=(a028*a098);
+  a107=(a061*a009);
+  a098=(a098+a107);
+  a099=(a099-a098);
+  a087=(a017*a087);
+  a098=(a065*a003);
+  a087=(a087+a098);
+  a099=(a099+a087);
+  a093=(a072*a093);
+  a087=(a060*a105);
+  a093=(a093+a087);
+  a099=(a099-a093);
+  a099=(a099/a055);
+  a093=(a077/a055);
+  a096=(a093*a096);
+  a099=(a099-a096);
+  a096=(a049*a099);
+  a095=(a095+a096);
+  a025=(a025-a095);
+  a009=(a041*a009);
+  a081=(a028*a081);
+  a009=(a009-a081);
+  a026=(a039*a026);
+  a092=(a074*a092);
+  a026=(a026-a092);
+  a009=(a009-a026);
+  a083=(a017*a083);
+  a003=(a046*a003);
+  a083=(a083+a003);
+  a009=(a009+a083);
+  a078=(a072*a078);
+  a083=(a042*a105);
+  a078=(a078+a083);
+  a009=(a009-a078);
+  a020=(a077*a020);
+  a078=(a052*a099);
+  a020=(a020+a078);
+  a009=(a009-a020);
+  a009=(a009/a038);
+  a020=(a041*a028);
+  a078=(a039*a074);
+  a020=(a020-a078);
+  a078=(a046*a017);
+  a020=(a020+a078);
+  a078=(a042*a072);
+  a020=(a020-a078);
+  a078=(a052*a077);
+  a020=(a020-a078);
+  a020=(a020/a038);
+  a078=(a020/a038);
+  a084=(a078*a084);
+  a009=(a009-a084);
+  a009=(a021*a009);
+  a033=(a020*a033);
+  a009=(a009-a033);
+  a025=(a025+a009);
+  a025=(a025/a006);
+  a009=(a021*a028);
+  a033=(a010*a017);
+  a009=(a009+a033);
+  a033=(a012*a072);
+  a009=(a009-a033);
+  a033=(a049*a077);
+  a009=(a009-a033);
+  a033=(a021*a020);
+  a009=(a009+a033);
+  a009=(a009/a006);
+  a009=(a009/a006);
+  a031=(a009*a031);
+  a025=(a025-a031);
+  a025=(-a025);
+  if (res[0]!=0) res[0][17]=a025;
+  if (res[0]!=0) res[0][18]=a099;
+  a105=(-a105);
+  if (res[0]!=0) res[0][19]=a105;
+  if (res[0]!=0) res[0][20]=a001;
+  if (res[0]!=0) res[0][21]=a001;
+  if (res[0]!=0) res[0][22]=a001;
+  if (res[0]!=0) res[0][23]=a001;
+  a105=(a021*a005);
+  a105=(a105+a094);
+  a094=(a071*a005);
+  a099=(a075*a011);
+  a094=(a094+a099);
+  a094=(a094/a068);
+  a099=(a012*a094);
+  a105=(a105-a099);
+  a099=(a065*a011);
+  a025=(a061*a005);
+  a099=(a099-a025);
+  a025=(a060*a094);
+  a099=(a099-a025);
+  a099=(a099/a055);
+  a025=(a049*a099);
+  a105=(a105-a025);
+  a025=(a041*a005);
+  a031=(a046*a011);
+  a025=(a025+a031);
+  a031=(a042*a094);
+  a025=(a025-a031);
+  a031=(a052*a099);
+  a025=(a025-a031);
+  a025=(a025/a038);
+  a025=(a021*a025);
+  a105=(a105+a025);
+  a105=(a105/a006);
+  a105=(-a105);
+  if (res[0]!=0) res[0][24]=a105;
+  if (res[0]!=0) res[0][25]=a099;
+  a094=(-a094);
+  if (res[0]!=0) res[0][26]=a094;
+  if (res[0]!=0) res[0][27]=a001;
+  if (res[0]!=0) res[0][28]=a001;
+  if (res[0]!=0) res[0][29]=a001;
+  if (res[0]!=0) res[0][30]=a001;
+  a094=(a010*a008);
+  a099=(a073*a005);
+  a105=(a075*a008);
+  a099=(a099+a105);
+  a099=(a099/a068);
+  a105=(a012*a099);
+  a094=(a094-a105);
+  a105=(a063*a005);
+  a025=(a065*a008);
+  a105=(a105+a025);
+  a025=(a060*a099);
+  a105=(a105-a025);
+  a105=(a105/a055);
+  a025=(a049*a105);
+  a094=(a094-a025);
+  a025=(a046*a008);
+  a031=(a039*a005);
+  a025=(a025-a031);
+  a031=(a042*a099);
+  a025=(a025-a031);
+  a031=(a052*a105);
+  a025=(a025-a031);
+  a025=(a025/a038);
+  a025=(a021*a025);
+  a094=(a094+a025);
+  a094=(a094/a006);
+  a094=(-a094);
+  if (res[0]!=0) res[0][31]=a094;
+  if (res[0]!=0) res[0][32]=a105;
+  a099=(-a099);
+  if (res[0]!=0) res[0][33]=a099;
+  if (res[0]!=0) res[0][34]=a001;
+  if (res[0]!=0) res[0][35]=a001;
+  if (res[0]!=0) res[0][36]=a001;
+  if (res[0]!=0) res[0][37]=a001;
+  a099=(a021*a011);
+  a105=(a010*a034);
+  a099=(a099+a105);
+  a105=(a071*a011);
+  a094=(a073*a008);
+  a105=(a105+a094);
+  a094=(a075*a034);
+  a105=(a105+a094);
+  a105=(a105/a068);
+  a094=(a012*a105);
+  a099=(a099-a094);
+  a094=(a063*a008);
+  a025=(a061*a011);
+  a094=(a094-a025);
+  a025=(a065*a034);
+  a094=(a094+a025);
+  a025=(a060*a105);
+  a094=(a094-a025);
+  a094=(a094/a055);
+  a025=(a049*a094);
+  a099=(a099-a025);
+  a025=(a041*a011);
+  a031=(a039*a008);
+  a025=(a025-a031);
+  a031=(a046*a034);
+  a025=(a025+a031);
+  a031=(a042*a105);
+  a025=(a025-a031);
+  a031=(a052*a094);
+  a025=(a025-a031);
+  a025=(a025/a038);
+  a025=(a021*a025);
+  a099=(a099+a025);
+  a099=(a099/a006);
+  a099=(-a099);
+  if (res[0]!=0) res[0][38]=a099;
+  if (res[0]!=0) res[0][39]=a094;
+  a105=(-a105);
+  if (res[0]!=0) res[0][40]=a105;
+  if (res[0]!=0) res[0][41]=a001;
+  if (res[0]!=0) res[0][42]=a001;
+  if (res[0]!=0) res[0][43]=a001;
+  if (res[0]!=0) res[0][44]=a001;
+  a015=CLIMB_F(cos)(a015);
+  a014=(a014*a015);
+  a023=(a023*a014);
+  a023=(a013*a023);
+  a015=(a022*a023);
+  a001=(a021*a015);
+  a030=(a030*a023);
+  a030=(a030/a032);
+  a029=(a029*a030);
+  a032=(a028*a029);
+  a001=(a001-a032);
+  a032=(a023/a006);
+  a019=(a019*a030);
+  a032=(a032-a019);
+  a019=(a017*a032);
+  a027=(a027*a023);
+  a016=(a016*a014);
+  a007=(a007*a016);
+  a016=(a022*a007);
+  a027=(a027-a016);
+  a018=(a018*a014);
+  a013=(a013*a018);
+  a004=(a004*a013);
+  a027=(a027-a004);
+  a004=(a010*a027);
+  a019=(a019+a004);
+  a001=(a001+a019);
+  a019=(a021*a023);
+  a011=(a011*a029);
+  a019=(a019-a011);
+  a034=(a034*a032);
+  a011=(a010*a007);
+  a034=(a034-a011);
+  a019=(a019+a034);
+  a034=(a072*a019);
+  a011=(a021*a019);
+  a004=(a012*a029);
+  a011=(a011-a004);
+  a023=(a023-a011);
+  a011=(a041*a023);
+  a079=(a079*a029);
+  a004=(a079/a038);
+  a018=(a021*a032);
+  a014=(a010*a029);
+  a018=(a018-a014);
+  a040=(a040*a018);
+  a014=(a000*a029);
+  a086=(a086*a030);
+  a016=(a021*a086);
+  a014=(a014+a016);
+  a037=(a037*a014);
+  a036=(a036*a079);
+  a037=(a037+a036);
+  a040=(a040-a037);
+  a040=(a040/a088);
+  a082=(a082*a040);
+  a004=(a004+a082);
+  a035=(a035*a004);
+  a011=(a011-a035);
+  a035=(a000*a019);
+  a082=(a012*a086);
+  a035=(a035-a082);
+  a082=(a044*a035);
+  a014=(a014/a038);
+  a090=(a090*a040);
+  a014=(a014+a090);
+  a043=(a043*a014);
+  a082=(a082-a043);
+  a011=(a011-a082);
+  a082=(a039*a013);
+  a091=(a091*a040);
+  a043=(a008*a091);
+  a082=(a082+a043);
+  a011=(a011+a082);
+  a018=(a018/a038);
+  a089=(a089*a040);
+  a018=(a018-a089);
+  a045=(a045*a018);
+  a019=(a010*a019);
+  a089=(a012*a032);
+  a019=(a019+a089);
+  a007=(a007+a019);
+  a019=(a046*a007);
+  a045=(a045-a019);
+  a011=(a011+a045);
+  a045=(a041*a011);
+  a019=(a042*a004);
+  a045=(a045-a019);
+  a023=(a023-a045);
+  a045=(a044*a011);
+  a019=(a042*a014);
+  a045=(a045-a019);
+  a035=(a035+a045);
+  a045=(a059*a035);
+  a008=(a008*a032);
+  a019=(a010*a013);
+  a008=(a008-a019);
+  a000=(a000*a008);
+  a086=(a049*a086);
+  a000=(a000-a086);
+  a051=(a051*a018);
+  a010=(a010*a008);
+  a032=(a049*a032);
+  a010=(a010+a032);
+  a010=(a013+a010);
+  a032=(a046*a010);
+  a051=(a051-a032);
+  a032=(a044*a000);
+  a050=(a050*a014);
+  a032=(a032-a050);
+  a050=(a021*a008);
+  a086=(a049*a029);
+  a050=(a050-a086);
+  a086=(a041*a050);
+  a054=(a054*a004);
+  a086=(a086-a054);
+  a032=(a032+a086);
+  a005=(a005*a091);
+  a032=(a032-a005);
+  a051=(a051-a032);
+  a044=(a044*a051);
+  a014=(a052*a014);
+  a044=(a044-a014);
+  a000=(a000+a044);
+  a044=(a000/a055);
+  a053=(a053*a000);
+  a000=(a041*a051);
+  a014=(a052*a004);
+  a000=(a000-a014);
+  a050=(a050+a000);
+  a056=(a056*a050);
+  a053=(a053+a056);
+  a056=(a039*a051);
+  a000=(a052*a091);
+  a056=(a056-a000);
+  a057=(a057*a056);
+  a053=(a053+a057);
+  a057=(a046*a051);
+  a000=(a052*a018);
+  a057=(a057+a000);
+  a010=(a010+a057);
+  a058=(a058*a010);
+  a053=(a053-a058);
+  a053=(a053/a100);
+  a085=(a085*a053);
+  a044=(a044-a085);
+  a048=(a048*a044);
+  a045=(a045+a048);
+  a048=(a061*a023);
+  a050=(a050/a055);
+  a102=(a102*a053);
+  a050=(a050-a102);
+  a047=(a047*a050);
+  a048=(a048+a047);
+  a045=(a045-a048);
+  a048=(a039*a011);
+  a047=(a042*a091);
+  a048=(a048-a047);
+  a048=(a048-a013);
+  a047=(a063*a048);
+  a056=(a056/a055);
+  a104=(a104*a053);
+  a056=(a056-a104);
+  a062=(a062*a056);
+  a047=(a047+a062);
+  a045=(a045+a047);
+  a047=(a046*a011);
+  a062=(a042*a018);
+  a047=(a047+a062);
+  a007=(a007+a047);
+  a047=(a065*a007);
+  a010=(a010/a055);
+  a103=(a103*a053);
+  a010=(a010+a103);
+  a064=(a064*a010);
+  a047=(a047+a064);
+  a045=(a045-a047);
+  a047=(a061*a045);
+  a064=(a060*a050);
+  a047=(a047+a064);
+  a023=(a023+a047);
+  a047=(a023/a068);
+  a059=(a059*a045);
+  a044=(a060*a044);
+  a059=(a059+a044);
+  a059=(a059-a035);
+  a067=(a067*a059);
+  a066=(a066*a023);
+  a067=(a067+a066);
+  a066=(a063*a045);
+  a023=(a060*a056);
+  a066=(a066+a023);
+  a048=(a048-a066);
+  a069=(a069*a048);
+  a067=(a067+a069);
+  a069=(a065*a045);
+  a066=(a060*a010);
+  a069=(a069-a066);
+  a007=(a007+a069);
+  a070=(a070*a007);
+  a067=(a067-a070);
+  a067=(a067/a024);
+  a106=(a106*a067);
+  a047=(a047-a106);
+  a047=(a028*a047);
+  a071=(a071*a015);
+  a047=(a047+a071);
+  a048=(a048/a068);
+  a080=(a080*a067);
+  a048=(a048-a080);
+  a048=(a074*a048);
+  a022=(a022*a013);
+  a073=(a073*a022);
+  a048=(a048-a073);
+  a047=(a047+a048);
+  a075=(a075*a027);
+  a007=(a007/a068);
+  a097=(a097*a067);
+  a007=(a007+a097);
+  a007=(a017*a007);
+  a075=(a075-a007);
+  a047=(a047+a075);
+  a047=(a047/a068);
+  a101=(a101*a067);
+  a047=(a047-a101);
+  a012=(a012*a047);
+  a034=(a034+a012);
+  a001=(a001-a034);
+  a008=(a077*a008);
+  a056=(a074*a056);
+  a063=(a063*a022);
+  a056=(a056-a063);
+  a050=(a028*a050);
+  a061=(a061*a015);
+  a050=(a050+a061);
+  a056=(a056-a050);
+  a065=(a065*a027);
+  a010=(a017*a010);
+  a065=(a065-a010);
+  a056=(a056+a065);
+  a045=(a072*a045);
+  a060=(a060*a047);
+  a045=(a045+a060);
+  a056=(a056-a045);
+  a056=(a056/a055);
+  a093=(a093*a053);
+  a056=(a056-a093);
+  a049=(a049*a056);
+  a008=(a008+a049);
+  a001=(a001-a008);
+  a041=(a041*a015);
+  a028=(a028*a004);
+  a041=(a041-a028);
+  a074=(a074*a091);
+  a039=(a039*a022);
+  a074=(a074+a039);
+  a041=(a041+a074);
+  a017=(a017*a018);
+  a046=(a046*a027);
+  a017=(a017+a046);
+  a041=(a041+a017);
+  a072=(a072*a011);
+  a042=(a042*a047);
+  a072=(a072+a042);
+  a041=(a041-a072);
+  a077=(a077*a051);
+  a052=(a052*a056);
+  a077=(a077+a052);
+  a041=(a041-a077);
+  a041=(a041/a038);
+  a078=(a078*a040);
+  a041=(a041-a078);
+  a021=(a021*a041);
+  a020=(a020*a029);
+  a021=(a021-a020);
+  a001=(a001+a021);
+  a001=(a001/a006);
+  a009=(a009*a030);
+  a001=(a001-a009);
+  a001=(-a001);
+  if (res[0]!=0) res[0][45]=a001;
+  if (res[0]!=0) res[0][46]=a056;
+  a047=(-a047);
+  if (res[0]!=0) res[0][47]=a047;
+  if (res[0]!=0) res[0][48]=a002;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f45(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_motor_phase_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4101,7 +14377,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f46(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_alloc_mem(void) {
@@ -4166,7 +14442,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_jac_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -4187,8 +14463,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_reset_motor_phase:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4211,7 +14487,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f47(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_alloc_mem(void) {
@@ -4297,8 +14573,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_jac:(x[7],p[11])->(dR_dx[7x7]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -4359,7 +14635,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f48(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_alloc_mem(void) {
@@ -4445,8 +14721,736 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_guard_release_jac:(x[7],p[11])->(dg_dx[1x7]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  a0=CLIMB_F(cos)(a0);
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f49(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_motor_phase_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_motor_phase_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_motor_phase_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_motor_phase_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_motor_phase_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_motor_phase_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_motor_phase_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_motor_phase_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_motor_phase_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_motor_phase_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f50(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_motor_phase_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_motor_phase_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_motor_phase_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_motor_phase_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_motor_phase_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_motor_phase_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_motor_phase_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a0;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a0;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a0;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a1;
+  if (res[0]!=0) res[0][36]=a1;
+  if (res[0]!=0) res[0][37]=a1;
+  if (res[0]!=0) res[0][38]=a1;
+  if (res[0]!=0) res[0][39]=a1;
+  if (res[0]!=0) res[0][40]=a0;
+  if (res[0]!=0) res[0][41]=a1;
+  if (res[0]!=0) res[0][42]=a1;
+  if (res[0]!=0) res[0][43]=a1;
+  if (res[0]!=0) res[0][44]=a1;
+  if (res[0]!=0) res[0][45]=a1;
+  if (res[0]!=0) res[0][46]=a1;
+  if (res[0]!=0) res[0][47]=a1;
+  if (res[0]!=0) res[0][48]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f51(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_motor_phase_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_motor_phase_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_motor_phase_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_motor_phase_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_motor_phase_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_motor_phase_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  a0=CLIMB_F(cos)(a0);
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f52(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_motor_phase_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_motor_phase_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_motor_phase_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_motor_phase_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_motor_phase_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_motor_phase_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_motor_phase_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_motor_phase_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_motor_phase_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_motor_phase_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f53(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_motor_phase_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_motor_phase_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_motor_phase_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_motor_phase_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_motor_phase_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_motor_phase_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_motor_phase_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a0;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a0;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a0;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a1;
+  if (res[0]!=0) res[0][36]=a1;
+  if (res[0]!=0) res[0][37]=a1;
+  if (res[0]!=0) res[0][38]=a1;
+  if (res[0]!=0) res[0][39]=a1;
+  if (res[0]!=0) res[0][40]=a0;
+  if (res[0]!=0) res[0][41]=a1;
+  if (res[0]!=0) res[0][42]=a1;
+  if (res[0]!=0) res[0][43]=a1;
+  if (res[0]!=0) res[0][44]=a1;
+  if (res[0]!=0) res[0][45]=a1;
+  if (res[0]!=0) res[0][46]=a1;
+  if (res[0]!=0) res[0][47]=a1;
+  if (res[0]!=0) res[0][48]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f54(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_motor_phase_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_motor_phase_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_motor_phase_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_motor_phase_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_motor_phase_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_motor_phase_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_motor_phase_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_release_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4649,7 +15653,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f55(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_alloc_mem(void) {
@@ -4714,7 +15718,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_jac_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -4735,8 +15739,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_reset_release:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4759,7 +15763,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f56(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_alloc_mem(void) {
@@ -4845,8 +15849,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_reset_release_jac:(x[7],p[11])->(dR_dx[7x7]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -4907,7 +15911,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f57(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_alloc_mem(void) {
@@ -4993,8 +15997,7098 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_section_release_to:(s[3],p[11])->(x[7],dx_ds[7x3]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_release_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100;
+  a000=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a000;
+  if (res[0]!=0) res[0][1]=a000;
+  a001=arg[0][2];
+  a002=CLIMB_F(cos)(a001);
+  a003=arg[1][2];
+  a004=arg[1][1];
+  a005=(a003*a004);
+  a006=arg[1][8];
+  a007=arg[1][0];
+  a008=(a006*a007);
+  a009=(a006*a004);
+  a008=(a008+a009);
+  a009=arg[1][3];
+  a010=(a009*a007);
+  a011=arg[0][5];
+  a012=casadi_sq(a011);
+  a013=(a010*a012);
+  a014=(a013*a002);
+  a008=(a008+a014);
+  a014=arg[1][4];
+  a015=(a014*a004);
+  a016=(a015*a012);
+  a017=arg[1][10];
+  a018=arg[0][6];
+  a019=CLIMB_F(sin)(a018);
+  a020=(a017*a019);
+  a021=CLIMB_F(cos)(a020);
+  a022=(a002*a021);
+  a001=CLIMB_F(sin)(a001);
+  a020=CLIMB_F(sin)(a020);
+  a023=(a001*a020);
+  a022=(a022-a023);
+  a023=(a016*a022);
+  a008=(a008-a023);
+  a012=(a005*a012);
+  a023=(a012*a002);
+  a008=(a008+a023);
+  a023=(a017*a014);
+  a024=(a023*a004);
+  a025=arg[1][9];
+  a026=casadi_sq(a025);
+  a024=(a024*a026);
+  a027=(a024*a019);
+  a028=(a001*a021);
+  a029=(a002*a020);
+  a028=(a028+a029);
+  a029=(a027*a028);
+  a008=(a008+a029);
+  a029=casadi_sq(a017);
+  a029=(a029*a014);
+  a030=(a029*a004);
+  a030=(a030*a026);
+  a018=CLIMB_F(cos)(a018);
+  a031=casadi_sq(a018);
+  a032=(a030*a031);
+  a033=(a032*a022);
+  a008=(a008-a033);
+  a033=-CLIMB_R(2.);
+  a034=(a033*a017);
+  a034=(a034*a014);
+  a034=(a034*a004);
+  a034=(a034*a025);
+  a035=(a034*a011);
+  a036=(a035*a018);
+  a037=(a036*a022);
+  a008=(a008+a037);
+  a037=(a010*a002);
+  a038=(a015*a022);
+  a037=(a037-a038);
+  a038=(a005*a002);
+  a037=(a037+a038);
+  a038=(a007+a004);
+  a039=CLIMB_R(1.);
+  a040=casadi_sq(a038);
+  a040=(a039+a040);
+  a041=casadi_sq(a037);
+  a040=(a040+a041);
+  a040=CLIMB_F(sqrt)(a040);
+  a041=(a038/a040);
+  a042=(a037*a041);
+  a043=arg[1][5];
+  a044=arg[1][6];
+  a043=(a043+a044);
+  a045=casadi_sq(a009);
+  a045=(a045*a007);
+  a043=(a043+a045);
+  a045=casadi_sq(a014);
+  a046=(a045*a004);
+  a043=(a043+a046);
+  a046=casadi_sq(a003);
+  a046=(a046*a004);
+  a043=(a043+a046);
+  a033=(a033*a014);
+  a033=(a033*a003);
+  a033=(a033*a004);
+  a046=(a033*a021);
+  a043=(a043+a046);
+  a046=(a037/a040);
+  a047=(a043*a046);
+  a042=(a042+a047);
+  a047=(a042/a040);
+  a048=(a041/a040);
+  a049=casadi_sq(a048);
+  a050=casadi_sq(a041);
+  a039=(a039-a050);
+  a050=casadi_sq(a039);
+  a049=(a049+a050);
+  a050=arg[1][11];
+  a051=casadi_sq(a050);
+  a049=(a049+a051);
+  a051=(a041*a046);
+  a052=casadi_sq(a051);
+  a049=(a049+a052);
+  a049=CLIMB_F(sqrt)(a049);
+  a052=(a048/a049);
+  a053=(a047*a052);
+  a054=(a042*a041);
+  a054=(a037-a054);
+  a055=(a039/a049);
+  a056=(a054*a055);
+  a053=(a053+a056);
+  a056=(a010*a001);
+  a057=(a015*a028);
+  a056=(a056-a057);
+  a057=(a005*a001);
+  a056=(a056+a057);
+  a050=(a050/a049);
+  a057=(a056*a050);
+  a053=(a053+a057);
+  a057=(a042*a046);
+  a057=(a043-a057);
+  a058=(a051/a049);
+  a059=(a057*a058);
+  a053=(a053-a059);
+  a059=(a053/a049);
+  a060=(a053*a052);
+  a060=(a060-a047);
+  a061=(a056*a046);
+  a062=(a061/a040);
+  a063=(a062*a052);
+  a064=(a061*a041);
+  a065=(a064*a055);
+  a063=(a063-a065);
+  a065=(a038*a050);
+  a063=(a063+a065);
+  a065=(a061*a046);
+  a065=(a056-a065);
+  a066=(a065*a058);
+  a063=(a063-a066);
+  a066=(a063*a052);
+  a066=(a066-a062);
+  a067=casadi_sq(a066);
+  a068=(a063*a055);
+  a068=(a064+a068);
+  a069=casadi_sq(a068);
+  a067=(a067+a069);
+  a069=(a063*a050);
+  a069=(a038-a069);
+  a070=casadi_sq(a069);
+  a067=(a067+a070);
+  a070=(a063*a058);
+  a070=(a065+a070);
+  a071=casadi_sq(a070);
+  a067=(a067+a071);
+  a067=CLIMB_F(sqrt)(a067);
+  a071=(a066/a067);
+  a072=(a060*a071);
+  a073=(a053*a055);
+  a073=(a054-a073);
+  a074=(a068/a067);
+  a075=(a073*a074);
+  a072=(a072-a075);
+  a075=(a053*a050);
+  a075=(a056-a075);
+  a076=(a069/a067);
+  a077=(a075*a076);
+  a072=(a072+a077);
+  a077=(a053*a058);
+  a077=(a057+a077);
+  a078=(a070/a067);
+  a079=(a077*a078);
+  a072=(a072+a079);
+  a079=(a063/a049);
+  a080=(a079/a067);
+  a081=(a072*a080);
+  a059=(a059-a081);
+  a081=(a072*a071);
+  a081=(a060-a081);
+  a082=casadi_sq(a081);
+  a083=(a072*a074);
+  a083=(a073+a083);
+  a084=casadi_sq(a083);
+  a082=(a082+a084);
+  a084=(a072*a076);
+  a084=(a075-a084);
+  a085=casadi_sq(a084);
+  a082=(a082+a085);
+  a085=(a072*a078);
+  a085=(a077-a085);
+  a086=casadi_sq(a085);
+  a082=(a082+a086);
+  a082=CLIMB_F(sqrt)(a082);
+  a086=(a059/a082);
+  a087=(a008*a086);
+  a088=(a087/a082);
+  a089=(a084+a084);
+  a090=(a083/a082);
+  a091=(a016*a028);
+  a092=(a013*a001);
+  a091=(a091-a092);
+  a092=(a012*a001);
+  a091=(a091-a092);
+  a092=(a027*a022);
+  a091=(a091+a092);
+  a092=(a030*a028);
+  a093=(a092*a031);
+  a091=(a091+a093);
+  a093=CLIMB_R(2.);
+  a093=(a093*a017);
+  a093=(a093*a014);
+  a094=(a093*a004);
+  a094=(a094*a025);
+  a095=(a094*a011);
+  a096=(a095*a028);
+  a097=(a096*a018);
+  a091=(a091+a097);
+  a097=(a090*a091);
+  a084=(a084/a082);
+  a098=(a084*a008);
+  a097=(a097+a098);
+  a098=(a085/a082);
+  a009=(a009*a006);
+  a009=(a009*a007);
+  a007=(a009*a001);
+  a044=(a017*a044);
+  a044=(a044*a026);
+  a099=(a044*a019);
+  a007=(a007-a099);
+  a014=(a014*a006);
+  a014=(a014*a004);
+  a099=(a014*a028);
+  a007=(a007-a099);
+  a006=(a006*a003);
+  a006=(a006*a004);
+  a099=(a006*a001);
+  a007=(a007+a099);
+  a045=(a017*a045);
+  a045=(a045*a004);
+  a045=(a045*a026);
+  a099=(a045*a019);
+  a007=(a007-a099);
+  a023=(a023*a003);
+  a023=(a023*a004);
+  a023=(a023*a026);
+  a099=(a023*a019);
+  a100=(a099*a021);
+  a007=(a007+a100);
+  a029=(a029*a003);
+  a029=(a029*a004);
+  a029=(a029*a026);
+  a026=(a029*a020);
+  a100=(a026*a031);
+  a007=(a007+a100);
+  a093=(a093*a003);
+  a093=(a093*a004);
+  a093=(a093*a025);
+  a025=(a093*a011);
+  a004=(a025*a020);
+  a003=(a004*a018);
+  a007=(a007+a003);
+  a003=(a098*a007);
+  a097=(a097+a003);
+  a097=(a097/a082);
+  a003=(a097/a082);
+  a003=(a003*a059);
+  a059=(a098/a082);
+  a100=(a007*a086);
+  a059=(a059*a100);
+  a003=(a003+a059);
+  a059=(a084/a082);
+  a059=(a059*a087);
+  a003=(a003+a059);
+  a059=(a090/a082);
+  a087=(a091*a086);
+  a059=(a059*a087);
+  a003=(a003+a059);
+  a059=(a082+a082);
+  a003=(a003/a059);
+  a089=(a089*a003);
+  a088=(a088-a089);
+  a081=(a081+a081);
+  a081=(a081*a003);
+  a089=(a071*a081);
+  a059=(a097*a080);
+  a100=(a100/a082);
+  a085=(a085+a085);
+  a085=(a085*a003);
+  a100=(a100-a085);
+  a085=(a078*a100);
+  a059=(a059+a085);
+  a085=(a076*a088);
+  a059=(a059+a085);
+  a089=(a089-a059);
+  a087=(a087/a082);
+  a083=(a083+a083);
+  a083=(a083*a003);
+  a087=(a087-a083);
+  a083=(a074*a087);
+  a089=(a089+a083);
+  a083=(a076*a089);
+  a083=(a088+a083);
+  a003=(a007*a080);
+  a082=(a072*a100);
+  a003=(a003-a082);
+  a077=(a077*a089);
+  a003=(a003+a077);
+  a077=(a003/a067);
+  a070=(a070+a070);
+  a082=(a074*a091);
+  a059=(a076*a008);
+  a082=(a082-a059);
+  a059=(a078*a007);
+  a082=(a082-a059);
+  a059=(a072*a097);
+  a082=(a082+a059);
+  a082=(a082/a067);
+  a059=(a082/a067);
+  a059=(a059*a079);
+  a079=(a078/a067);
+  a079=(a079*a003);
+  a059=(a059-a079);
+  a079=(a076/a067);
+  a003=(a008*a080);
+  a088=(a072*a088);
+  a003=(a003-a088);
+  a075=(a075*a089);
+  a003=(a003+a075);
+  a079=(a079*a003);
+  a059=(a059-a079);
+  a079=(a074/a067);
+  a075=(a072*a087);
+  a088=(a091*a080);
+  a075=(a075-a088);
+  a073=(a073*a089);
+  a075=(a075-a073);
+  a079=(a079*a075);
+  a059=(a059-a079);
+  a079=(a071/a067);
+  a072=(a072*a081);
+  a060=(a060*a089);
+  a072=(a072+a060);
+  a079=(a079*a072);
+  a059=(a059-a079);
+  a079=(a067+a067);
+  a059=(a059/a079);
+  a070=(a070*a059);
+  a077=(a077+a070);
+  a070=(a058*a077);
+  a079=(a082/a049);
+  a070=(a070-a079);
+  a003=(a003/a067);
+  a069=(a069+a069);
+  a069=(a069*a059);
+  a003=(a003+a069);
+  a069=(a050*a003);
+  a070=(a070-a069);
+  a075=(a075/a067);
+  a068=(a068+a068);
+  a068=(a068*a059);
+  a075=(a075+a068);
+  a068=(a055*a075);
+  a070=(a070+a068);
+  a072=(a072/a067);
+  a066=(a066+a066);
+  a066=(a066*a059);
+  a072=(a072+a066);
+  a066=(a052*a072);
+  a070=(a070+a066);
+  a066=(a058*a070);
+  a066=(a077-a066);
+  a059=(a083+a066);
+  a067=(a055*a070);
+  a067=(a075-a067);
+  a068=(a041*a067);
+  a069=(a046*a066);
+  a068=(a068-a069);
+  a069=(a052*a070);
+  a069=(a069-a072);
+  a079=(a069/a040);
+  a068=(a068+a079);
+  a079=(a046*a068);
+  a059=(a059+a079);
+  a079=(a097/a049);
+  a060=(a078*a089);
+  a100=(a100+a060);
+  a060=(a058*a100);
+  a079=(a079+a060);
+  a060=(a050*a083);
+  a079=(a079-a060);
+  a071=(a071*a089);
+  a071=(a071-a081);
+  a081=(a052*a071);
+  a079=(a079+a081);
+  a089=(a074*a089);
+  a087=(a087-a089);
+  a089=(a055*a087);
+  a079=(a079-a089);
+  a089=(a050*a079);
+  a059=(a059+a089);
+  a089=(a005*a059);
+  a081=(a010*a059);
+  a089=(a089+a081);
+  a090=(a090*a086);
+  a074=(a074*a080);
+  a090=(a090-a074);
+  a074=(a055/a049);
+  a090=(a090-a074);
+  a081=(a012*a090);
+  a089=(a089-a081);
+  a081=(a013*a090);
+  a089=(a089-a081);
+  a078=(a078*a080);
+  a098=(a098*a086);
+  a078=(a078+a098);
+  a098=(a058/a049);
+  a078=(a078+a098);
+  a006=(a006*a078);
+  a089=(a089+a006);
+  a009=(a009*a078);
+  a089=(a089+a009);
+  a089=(a002*a089);
+  a076=(a076*a080);
+  a084=(a084*a086);
+  a076=(a076+a084);
+  a084=(a050/a049);
+  a076=(a076-a084);
+  a086=(a027*a076);
+  a059=(a015*a059);
+  a086=(a086-a059);
+  a059=(a018*a090);
+  a095=(a095*a059);
+  a086=(a086+a095);
+  a095=(a031*a090);
+  a095=(a030*a095);
+  a086=(a086+a095);
+  a095=(a016*a090);
+  a086=(a086+a095);
+  a014=(a014*a078);
+  a086=(a086-a014);
+  a086=(a022*a086);
+  a036=(a036*a076);
+  a032=(a032*a076);
+  a036=(a036-a032);
+  a016=(a016*a076);
+  a036=(a036-a016);
+  a027=(a027*a090);
+  a036=(a036+a027);
+  a027=(a055*a079);
+  a027=(a087+a027);
+  a016=(a052*a079);
+  a016=(a016-a071);
+  a032=(a016/a040);
+  a014=(a058*a079);
+  a014=(a100-a014);
+  a095=(a046*a014);
+  a080=(a041*a027);
+  a095=(a095+a080);
+  a032=(a032-a095);
+  a095=(a041*a032);
+  a095=(a027+a095);
+  a068=(a056*a068);
+  a066=(a061*a066);
+  a068=(a068-a066);
+  a066=(a042*a014);
+  a068=(a068-a066);
+  a043=(a043*a032);
+  a068=(a068+a043);
+  a100=(a053*a100);
+  a077=(a063*a077);
+  a100=(a100+a077);
+  a065=(a065*a070);
+  a100=(a100-a065);
+  a057=(a057*a079);
+  a100=(a100-a057);
+  a057=(a007/a049);
+  a100=(a100+a057);
+  a057=(a100/a049);
+  a051=(a051+a051);
+  a058=(a058*a007);
+  a055=(a055*a091);
+  a050=(a050*a008);
+  a055=(a055+a050);
+  a058=(a058-a055);
+  a097=(a053*a097);
+  a058=(a058+a097);
+  a082=(a063*a082);
+  a058=(a058-a082);
+  a058=(a058/a049);
+  a058=(a058/a049);
+  a052=(a052/a049);
+  a072=(a063*a072);
+  a082=(a062*a070);
+  a072=(a072+a082);
+  a071=(a053*a071);
+  a072=(a072+a071);
+  a071=(a047*a079);
+  a072=(a072+a071);
+  a052=(a052*a072);
+  a058=(a058+a052);
+  a038=(a038*a070);
+  a083=(a053*a083);
+  a003=(a063*a003);
+  a083=(a083+a003);
+  a038=(a038-a083);
+  a056=(a056*a079);
+  a038=(a038+a056);
+  a008=(a008/a049);
+  a038=(a038-a008);
+  a084=(a084*a038);
+  a058=(a058+a084);
+  a063=(a063*a075);
+  a064=(a064*a070);
+  a063=(a063-a064);
+  a053=(a053*a087);
+  a063=(a063-a053);
+  a054=(a054*a079);
+  a063=(a063+a054);
+  a091=(a091/a049);
+  a063=(a063-a091);
+  a074=(a074*a063);
+  a058=(a058+a074);
+  a098=(a098*a100);
+  a058=(a058+a098);
+  a098=(a049+a049);
+  a058=(a058/a098);
+  a051=(a051*a058);
+  a057=(a057-a051);
+  a051=(a041*a057);
+  a068=(a068+a051);
+  a051=(a068/a040);
+  a095=(a095+a051);
+  a051=(a037+a037);
+  a062=(a062/a040);
+  a062=(a062*a069);
+  a047=(a047/a040);
+  a047=(a047*a016);
+  a062=(a062+a047);
+  a047=(a048/a040);
+  a072=(a072/a049);
+  a016=(a048+a048);
+  a016=(a016*a058);
+  a072=(a072-a016);
+  a047=(a047*a072);
+  a062=(a062+a047);
+  a047=(a046/a040);
+  a047=(a047*a068);
+  a062=(a062+a047);
+  a061=(a061*a067);
+  a042=(a042*a027);
+  a061=(a061-a042);
+  a037=(a037*a032);
+  a061=(a061+a037);
+  a041=(a041+a041);
+  a063=(a063/a049);
+  a039=(a039+a039);
+  a039=(a039*a058);
+  a063=(a063-a039);
+  a041=(a041*a063);
+  a061=(a061-a041);
+  a072=(a072/a040);
+  a061=(a061+a072);
+  a057=(a046*a057);
+  a061=(a061+a057);
+  a048=(a048*a061);
+  a062=(a062+a048);
+  a040=(a040+a040);
+  a062=(a062/a040);
+  a051=(a051*a062);
+  a095=(a095-a051);
+  a051=(a015*a095);
+  a036=(a036-a051);
+  a036=(a028*a036);
+  a086=(a086-a036);
+  a089=(a089+a086);
+  a012=(a012*a076);
+  a013=(a013*a076);
+  a012=(a012+a013);
+  a013=(a005*a095);
+  a012=(a012+a013);
+  a095=(a010*a095);
+  a012=(a012+a095);
+  a012=(a001*a012);
+  a089=(a089-a012);
+  if (res[0]!=0) res[0][2]=a089;
+  if (res[0]!=0) res[0][3]=a000;
+  if (res[0]!=0) res[0][4]=a000;
+  a000=(a022*a076);
+  a089=(a018*a000);
+  a034=(a034*a089);
+  a059=(a028*a059);
+  a094=(a094*a059);
+  a034=(a034+a094);
+  a011=(a011+a011);
+  a002=(a002*a076);
+  a094=(a005*a002);
+  a059=(a015*a000);
+  a094=(a094-a059);
+  a002=(a010*a002);
+  a094=(a094+a002);
+  a001=(a001*a090);
+  a005=(a005*a001);
+  a094=(a094-a005);
+  a010=(a010*a001);
+  a094=(a094-a010);
+  a010=(a028*a090);
+  a015=(a015*a010);
+  a094=(a094+a015);
+  a011=(a011*a094);
+  a034=(a034+a011);
+  a011=(a018*a078);
+  a094=(a020*a011);
+  a093=(a093*a094);
+  a034=(a034+a093);
+  if (res[0]!=0) res[0][5]=a034;
+  a028=(a028*a076);
+  a028=(a024*a028);
+  a022=(a022*a090);
+  a024=(a024*a022);
+  a028=(a028+a024);
+  a024=(a021*a078);
+  a023=(a023*a024);
+  a028=(a028+a023);
+  a045=(a045*a078);
+  a028=(a028-a045);
+  a044=(a044*a078);
+  a028=(a028-a044);
+  a025=(a025*a011);
+  a031=(a031*a078);
+  a029=(a029*a031);
+  a025=(a025+a029);
+  a021=(a021*a025);
+  a046=(a046*a032);
+  a014=(a014+a046);
+  a033=(a033*a014);
+  a099=(a099*a078);
+  a033=(a033+a099);
+  a020=(a020*a033);
+  a021=(a021-a020);
+  a021=(a021+a086);
+  a017=(a017*a021);
+  a028=(a028+a017);
+  a028=(a018*a028);
+  a035=(a035*a000);
+  a096=(a096*a090);
+  a035=(a035+a096);
+  a004=(a004*a078);
+  a035=(a035+a004);
+  a018=(a018+a018);
+  a092=(a092*a090);
+  a030=(a030*a000);
+  a092=(a092-a030);
+  a026=(a026*a078);
+  a092=(a092+a026);
+  a018=(a018*a092);
+  a035=(a035+a018);
+  a019=(a019*a035);
+  a028=(a028-a019);
+  if (res[0]!=0) res[0][6]=a028;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f58(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_release_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_release_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_release_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_release_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_release_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_release_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_release_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_release_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_release_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_release_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0][0];
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=CLIMB_R(1.);
+  a05=casadi_sq(a03);
+  a05=(a04+a05);
+  a06=arg[1][3];
+  a07=(a06*a01);
+  a08=CLIMB_F(cos)(a00);
+  a09=(a07*a08);
+  a10=arg[1][4];
+  a11=(a10*a02);
+  a12=arg[1][10];
+  a13=arg[0][6];
+  a14=CLIMB_F(sin)(a13);
+  a12=(a12*a14);
+  a14=CLIMB_F(cos)(a12);
+  a15=(a08*a14);
+  a00=CLIMB_F(sin)(a00);
+  a12=CLIMB_F(sin)(a12);
+  a16=(a00*a12);
+  a15=(a15-a16);
+  a15=(a11*a15);
+  a09=(a09-a15);
+  a15=arg[1][2];
+  a16=(a15*a02);
+  a17=(a16*a08);
+  a09=(a09+a17);
+  a17=casadi_sq(a09);
+  a05=(a05+a17);
+  a05=CLIMB_F(sqrt)(a05);
+  a17=(a03/a05);
+  a18=arg[0][5];
+  a19=(a18*a09);
+  a20=arg[0][3];
+  a21=(a20*a03);
+  a19=(a19+a21);
+  a21=(a17*a19);
+  a22=(a09/a05);
+  a23=arg[1][5];
+  a24=arg[1][6];
+  a23=(a23+a24);
+  a06=casadi_sq(a06);
+  a06=(a06*a01);
+  a23=(a23+a06);
+  a06=casadi_sq(a10);
+  a06=(a06*a02);
+  a23=(a23+a06);
+  a06=casadi_sq(a15);
+  a06=(a06*a02);
+  a23=(a23+a06);
+  a06=-CLIMB_R(2.);
+  a06=(a06*a10);
+  a06=(a06*a15);
+  a06=(a06*a02);
+  a06=(a06*a14);
+  a23=(a23+a06);
+  a06=(a18*a23);
+  a20=(a20*a09);
+  a06=(a06+a20);
+  a20=arg[0][4];
+  a07=(a07*a00);
+  a14=(a00*a14);
+  a08=(a08*a12);
+  a14=(a14+a08);
+  a11=(a11*a14);
+  a07=(a07-a11);
+  a16=(a16*a00);
+  a07=(a07+a16);
+  a16=(a20*a07);
+  a06=(a06+a16);
+  a16=(a22*a06);
+  a21=(a21+a16);
+  a16=(a09*a17);
+  a00=(a23*a22);
+  a16=(a16+a00);
+  a00=(a16*a17);
+  a09=(a09-a00);
+  a00=(a16/a05);
+  a11=(a17/a05);
+  a14=casadi_sq(a11);
+  a08=casadi_sq(a17);
+  a04=(a04-a08);
+  a08=casadi_sq(a04);
+  a14=(a14+a08);
+  a08=arg[1][11];
+  a12=casadi_sq(a08);
+  a14=(a14+a12);
+  a12=(a17*a22);
+  a02=casadi_sq(a12);
+  a14=(a14+a02);
+  a14=CLIMB_F(sqrt)(a14);
+  a11=(a11/a14);
+  a02=(a00*a11);
+  a04=(a04/a14);
+  a15=(a09*a04);
+  a02=(a02+a15);
+  a08=(a08/a14);
+  a15=(a07*a08);
+  a02=(a02+a15);
+  a15=(a16*a22);
+  a23=(a23-a15);
+  a12=(a12/a14);
+  a15=(a23*a12);
+  a02=(a02-a15);
+  a15=(a02*a04);
+  a09=(a09-a15);
+  a15=(a02*a11);
+  a15=(a15-a00);
+  a00=(a07*a22);
+  a10=(a00/a05);
+  a01=(a10*a11);
+  a24=(a00*a17);
+  a25=(a24*a04);
+  a01=(a01-a25);
+  a25=(a03*a08);
+  a01=(a01+a25);
+  a22=(a00*a22);
+  a22=(a07-a22);
+  a25=(a22*a12);
+  a01=(a01-a25);
+  a11=(a01*a11);
+  a11=(a11-a10);
+  a10=casadi_sq(a11);
+  a25=(a01*a04);
+  a24=(a24+a25);
+  a25=casadi_sq(a24);
+  a10=(a10+a25);
+  a25=(a01*a08);
+  a25=(a03-a25);
+  a26=casadi_sq(a25);
+  a10=(a10+a26);
+  a26=(a01*a12);
+  a22=(a22+a26);
+  a26=casadi_sq(a22);
+  a10=(a10+a26);
+  a10=CLIMB_F(sqrt)(a10);
+  a11=(a11/a10);
+  a26=(a15*a11);
+  a24=(a24/a10);
+  a27=(a09*a24);
+  a26=(a26-a27);
+  a27=(a02*a08);
+  a27=(a07-a27);
+  a25=(a25/a10);
+  a28=(a27*a25);
+  a26=(a26+a28);
+  a28=(a02*a12);
+  a23=(a23+a28);
+  a22=(a22/a10);
+  a28=(a23*a22);
+  a26=(a26+a28);
+  a28=(a26*a24);
+  a09=(a09+a28);
+  a11=(a26*a11);
+  a15=(a15-a11);
+  a15=casadi_sq(a15);
+  a11=casadi_sq(a09);
+  a15=(a15+a11);
+  a11=(a26*a25);
+  a27=(a27-a11);
+  a11=casadi_sq(a27);
+  a15=(a15+a11);
+  a11=(a26*a22);
+  a23=(a23-a11);
+  a11=casadi_sq(a23);
+  a15=(a15+a11);
+  a15=CLIMB_F(sqrt)(a15);
+  a09=(a09/a15);
+  a09=(a09*a19);
+  a27=(a27/a15);
+  a18=(a18*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a27=(a27*a18);
+  a09=(a09+a27);
+  a23=(a23/a15);
+  a23=(a23*a06);
+  a09=(a09+a23);
+  a09=(a09/a15);
+  a16=(a16*a09);
+  a21=(a21-a16);
+  a25=(a25*a18);
+  a24=(a24*a19);
+  a25=(a25-a24);
+  a22=(a22*a06);
+  a25=(a25+a22);
+  a26=(a26*a09);
+  a25=(a25-a26);
+  a25=(a25/a10);
+  a00=(a00*a25);
+  a21=(a21-a00);
+  a04=(a04*a19);
+  a08=(a08*a18);
+  a04=(a04+a08);
+  a12=(a12*a06);
+  a04=(a04-a12);
+  a02=(a02*a09);
+  a04=(a04-a02);
+  a01=(a01*a25);
+  a04=(a04-a01);
+  a04=(a04/a14);
+  a17=(a17*a04);
+  a21=(a21-a17);
+  a21=(a21/a05);
+  if (res[0]!=0) res[0][3]=a21;
+  if (res[0]!=0) res[0][4]=a25;
+  if (res[0]!=0) res[0][5]=a09;
+  if (res[0]!=0) res[0][6]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f59(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_release_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_release_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_release_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_release_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_release_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_release_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_release_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_release_stance_slip_neg_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  casadi_real a108;
+  a000=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a000;
+  a001=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a001;
+  if (res[0]!=0) res[0][2]=a001;
+  if (res[0]!=0) res[0][3]=a001;
+  if (res[0]!=0) res[0][4]=a001;
+  if (res[0]!=0) res[0][5]=a001;
+  if (res[0]!=0) res[0][6]=a001;
+  if (res[0]!=0) res[0][7]=a001;
+  if (res[0]!=0) res[0][8]=a000;
+  if (res[0]!=0) res[0][9]=a001;
+  if (res[0]!=0) res[0][10]=a001;
+  if (res[0]!=0) res[0][11]=a001;
+  if (res[0]!=0) res[0][12]=a001;
+  if (res[0]!=0) res[0][13]=a001;
+  if (res[0]!=0) res[0][14]=a001;
+  if (res[0]!=0) res[0][15]=a001;
+  if (res[0]!=0) res[0][16]=a000;
+  a002=arg[1][0];
+  a003=arg[1][1];
+  a004=(a002+a003);
+  a005=casadi_sq(a004);
+  a005=(a000+a005);
+  a006=arg[1][3];
+  a007=(a006*a002);
+  a008=arg[0][2];
+  a009=CLIMB_F(cos)(a008);
+  a010=(a007*a009);
+  a011=arg[1][4];
+  a012=(a011*a003);
+  a013=arg[1][10];
+  a014=arg[0][6];
+  a015=CLIMB_F(sin)(a014);
+  a015=(a013*a015);
+  a016=CLIMB_F(cos)(a015);
+  a017=(a009*a016);
+  a008=CLIMB_F(sin)(a008);
+  a015=CLIMB_F(sin)(a015);
+  a018=(a008*a015);
+  a017=(a017-a018);
+  a018=(a012*a017);
+  a010=(a010-a018);
+  a018=arg[1][2];
+  a019=(a018*a003);
+  a020=(a019*a009);
+  a010=(a010+a020);
+  a020=casadi_sq(a010);
+  a005=(a005+a020);
+  a005=CLIMB_F(sqrt)(a005);
+  a020=(a004/a005);
+  a021=arg[0][5];
+  a022=(a008*a016);
+  a009=(a009*a015);
+  a022=(a022+a009);
+  a009=(a012*a022);
+  a007=(a007*a008);
+  a023=(a009-a007);
+  a019=(a019*a008);
+  a023=(a023-a019);
+  a008=(a021*a023);
+  a024=(a020*a008);
+  a025=(a021*a010);
+  a026=arg[0][3];
+  a027=(a026*a004);
+  a027=(a025+a027);
+  a028=(a020/a005);
+  a029=(a010+a010);
+  a030=(a029*a023);
+  a031=(a005+a005);
+  a030=(a030/a031);
+  a032=(a028*a030);
+  a033=(a027*a032);
+  a024=(a024-a033);
+  a033=arg[1][5];
+  a034=arg[1][6];
+  a033=(a033+a034);
+  a006=casadi_sq(a006);
+  a006=(a006*a002);
+  a033=(a033+a006);
+  a006=casadi_sq(a011);
+  a006=(a006*a003);
+  a033=(a033+a006);
+  a006=casadi_sq(a018);
+  a006=(a006*a003);
+  a033=(a033+a006);
+  a006=-CLIMB_R(2.);
+  a006=(a006*a011);
+  a006=(a006*a018);
+  a006=(a006*a003);
+  a016=(a006*a016);
+  a033=(a033+a016);
+  a016=(a021*a033);
+  a003=(a026*a010);
+  a016=(a016+a003);
+  a003=arg[0][4];
+  a007=(a007-a009);
+  a007=(a007+a019);
+  a019=(a003*a007);
+  a016=(a016+a019);
+  a019=(a023/a005);
+  a009=(a010/a005);
+  a018=(a009/a005);
+  a011=(a018*a030);
+  a019=(a019-a011);
+  a011=(a016*a019);
+  a002=(a026*a023);
+  a034=(a003*a010);
+  a002=(a002+a034);
+  a034=(a009*a002);
+  a011=(a011+a034);
+  a024=(a024+a011);
+  a011=(a010*a020);
+  a034=(a033*a009);
+  a011=(a011+a034);
+  a034=(a011*a020);
+  a034=(a010-a034);
+  a035=(a011/a005);
+  a036=casadi_sq(a028);
+  a037=casadi_sq(a020);
+  a037=(a000-a037);
+  a038=casadi_sq(a037);
+  a036=(a036+a038);
+  a038=arg[1][11];
+  a039=casadi_sq(a038);
+  a036=(a036+a039);
+  a039=(a020*a009);
+  a040=casadi_sq(a039);
+  a036=(a036+a040);
+  a036=CLIMB_F(sqrt)(a036);
+  a040=(a028/a036);
+  a041=(a035*a040);
+  a042=(a037/a036);
+  a043=(a034*a042);
+  a041=(a041+a043);
+  a038=(a038/a036);
+  a043=(a007*a038);
+  a041=(a041+a043);
+  a043=(a011*a009);
+  a043=(a033-a043);
+  a044=(a039/a036);
+  a045=(a043*a044);
+  a041=(a041-a045);
+  a045=(a041*a042);
+  a045=(a034-a045);
+  a046=(a041*a040);
+  a046=(a046-a035);
+  a047=(a007*a009);
+  a048=(a047/a005);
+  a049=(a048*a040);
+  a050=(a047*a020);
+  a051=(a050*a042);
+  a049=(a049-a051);
+  a051=(a004*a038);
+  a049=(a049+a051);
+  a051=(a047*a009);
+  a051=(a007-a051);
+  a052=(a051*a044);
+  a049=(a049-a052);
+  a052=(a049*a040);
+  a052=(a052-a048);
+  a053=casadi_sq(a052);
+  a054=(a049*a042);
+  a054=(a050+a054);
+  a055=casadi_sq(a054);
+  a053=(a053+a055);
+  a055=(a049*a038);
+  a055=(a004-a055);
+  a056=casadi_sq(a055);
+  a053=(a053+a056);
+  a056=(a049*a044);
+  a056=(a051+a056);
+  a057=casadi_sq(a056);
+  a053=(a053+a057);
+  a053=CLIMB_F(sqrt)(a053);
+  a057=(a052/a053);
+  a058=(a046*a057);
+  a059=(a054/a053);
+  a060=(a045*a059);
+  a058=(a058-a060);
+  a060=(a041*a038);
+  a060=(a007-a060);
+  a061=(a055/a053);
+  a062=(a060*a061);
+  a058=(a058+a062);
+  a062=(a041*a044);
+  a062=(a043+a062);
+  a063=(a056/a053);
+  a064=(a062*a063);
+  a058=(a058+a064);
+  a064=(a058*a059);
+  a064=(a045+a064);
+  a065=(a058*a057);
+  a065=(a046-a065);
+  a066=casadi_sq(a065);
+  a067=casadi_sq(a064);
+  a066=(a066+a067);
+  a067=(a058*a061);
+  a067=(a060-a067);
+  a068=casadi_sq(a067);
+  a066=(a066+a068);
+  a068=(a058*a063);
+  a068=(a062-a068);
+  a069=casadi_sq(a068);
+  a066=(a066+a069);
+  a066=CLIMB_F(sqrt)(a066);
+  a069=(a064/a066);
+  a070=(a069*a027);
+  a071=(a067/a066);
+  a072=(a021*a007);
+  a073=(a003*a004);
+  a072=(a072+a073);
+  a073=(a071*a072);
+  a070=(a070+a073);
+  a073=(a068/a066);
+  a074=(a073*a016);
+  a070=(a070+a074);
+  a070=(a070/a066);
+  a074=(a020*a023);
+  a075=(a010*a032);
+  a074=(a074-a075);
+  a075=(a033*a019);
+  a074=(a074+a075);
+  a075=(a070*a074);
+  a076=(a020*a074);
+  a077=(a011*a032);
+  a076=(a076-a077);
+  a023=(a023-a076);
+  a076=(a074/a005);
+  a077=(a035/a005);
+  a078=(a077*a030);
+  a076=(a076-a078);
+  a078=(a040*a076);
+  a079=(a032/a005);
+  a080=(a028/a005);
+  a081=(a080*a030);
+  a079=(a079+a081);
+  a081=(a079/a036);
+  a082=(a040/a036);
+  a037=(a037+a037);
+  a083=(a020+a020);
+  a084=(a083*a032);
+  a085=(a037*a084);
+  a086=(a028+a028);
+  a079=(a086*a079);
+  a085=(a085-a079);
+  a039=(a039+a039);
+  a079=(a020*a019);
+  a087=(a009*a032);
+  a079=(a079-a087);
+  a087=(a039*a079);
+  a085=(a085+a087);
+  a087=(a036+a036);
+  a085=(a085/a087);
+  a088=(a082*a085);
+  a081=(a081+a088);
+  a088=(a035*a081);
+  a078=(a078-a088);
+  a088=(a042*a023);
+  a084=(a084/a036);
+  a089=(a042/a036);
+  a090=(a089*a085);
+  a084=(a084-a090);
+  a090=(a034*a084);
+  a088=(a088+a090);
+  a078=(a078+a088);
+  a088=(a038*a010);
+  a090=(a038/a036);
+  a091=(a090*a085);
+  a092=(a007*a091);
+  a088=(a088-a092);
+  a078=(a078+a088);
+  a079=(a079/a036);
+  a088=(a044/a036);
+  a092=(a088*a085);
+  a079=(a079-a092);
+  a092=(a043*a079);
+  a074=(a009*a074);
+  a093=(a011*a019);
+  a074=(a074+a093);
+  a093=(a044*a074);
+  a092=(a092-a093);
+  a078=(a078-a092);
+  a092=(a042*a078);
+  a093=(a041*a084);
+  a092=(a092+a093);
+  a023=(a023-a092);
+  a092=(a040*a078);
+  a093=(a041*a081);
+  a092=(a092-a093);
+  a092=(a092-a076);
+  a076=(a057*a092);
+  a093=(a009*a010);
+  a094=(a007*a019);
+  a094=(a093+a094);
+  a095=(a094/a005);
+  a096=(a048/a005);
+  a097=(a096*a030);
+  a095=(a095-a097);
+  a097=(a040*a095);
+  a098=(a048*a081);
+  a097=(a097-a098);
+  a098=(a020*a094);
+  a099=(a047*a032);
+  a098=(a098-a099);
+  a099=(a042*a098);
+  a100=(a050*a084);
+  a099=(a099+a100);
+  a097=(a097-a099);
+  a099=(a004*a091);
+  a097=(a097-a099);
+  a099=(a009*a094);
+  a019=(a047*a019);
+  a099=(a099+a019);
+  a099=(a010-a099);
+  a019=(a044*a099);
+  a100=(a051*a079);
+  a019=(a019+a100);
+  a097=(a097-a019);
+  a019=(a040*a097);
+  a081=(a049*a081);
+  a019=(a019-a081);
+  a019=(a019-a095);
+  a095=(a019/a053);
+  a081=(a057/a053);
+  a052=(a052+a052);
+  a019=(a052*a019);
+  a054=(a054+a054);
+  a100=(a042*a097);
+  a101=(a049*a084);
+  a100=(a100+a101);
+  a098=(a098+a100);
+  a100=(a054*a098);
+  a019=(a019+a100);
+  a055=(a055+a055);
+  a100=(a038*a097);
+  a101=(a049*a091);
+  a100=(a100-a101);
+  a101=(a055*a100);
+  a019=(a019-a101);
+  a056=(a056+a056);
+  a101=(a044*a097);
+  a102=(a049*a079);
+  a101=(a101+a102);
+  a099=(a099+a101);
+  a101=(a056*a099);
+  a019=(a019+a101);
+  a101=(a053+a053);
+  a019=(a019/a101);
+  a102=(a081*a019);
+  a095=(a095-a102);
+  a102=(a046*a095);
+  a076=(a076+a102);
+  a102=(a059*a023);
+  a098=(a098/a053);
+  a103=(a059/a053);
+  a104=(a103*a019);
+  a098=(a098-a104);
+  a104=(a045*a098);
+  a102=(a102+a104);
+  a076=(a076-a102);
+  a102=(a038*a078);
+  a104=(a041*a091);
+  a102=(a102-a104);
+  a102=(a010-a102);
+  a104=(a061*a102);
+  a100=(a100/a053);
+  a105=(a061/a053);
+  a106=(a105*a019);
+  a100=(a100+a106);
+  a106=(a060*a100);
+  a104=(a104-a106);
+  a076=(a076+a104);
+  a104=(a044*a078);
+  a106=(a041*a079);
+  a104=(a104+a106);
+  a104=(a104-a074);
+  a074=(a063*a104);
+  a099=(a099/a053);
+  a106=(a063/a053);
+  a107=(a106*a019);
+  a099=(a099-a107);
+  a107=(a062*a099);
+  a074=(a074+a107);
+  a076=(a076+a074);
+  a074=(a059*a076);
+  a107=(a058*a098);
+  a074=(a074+a107);
+  a023=(a023+a074);
+  a074=(a023/a066);
+  a107=(a069/a066);
+  a065=(a065+a065);
+  a108=(a057*a076);
+  a095=(a058*a095);
+  a108=(a108+a095);
+  a092=(a092-a108);
+  a092=(a065*a092);
+  a064=(a064+a064);
+  a023=(a064*a023);
+  a092=(a092+a023);
+  a067=(a067+a067);
+  a023=(a061*a076);
+  a108=(a058*a100);
+  a023=(a023-a108);
+  a102=(a102-a023);
+  a023=(a067*a102);
+  a092=(a092+a023);
+  a068=(a068+a068);
+  a023=(a063*a076);
+  a108=(a058*a099);
+  a023=(a023+a108);
+  a104=(a104-a023);
+  a023=(a068*a104);
+  a092=(a092+a023);
+  a023=(a066+a066);
+  a092=(a092/a023);
+  a108=(a107*a092);
+  a074=(a074-a108);
+  a074=(a027*a074);
+  a108=(a069*a008);
+  a074=(a074+a108);
+  a102=(a102/a066);
+  a108=(a071/a066);
+  a095=(a108*a092);
+  a102=(a102-a095);
+  a102=(a072*a102);
+  a095=(a071*a025);
+  a102=(a102+a095);
+  a074=(a074+a102);
+  a104=(a104/a066);
+  a102=(a073/a066);
+  a095=(a102*a092);
+  a104=(a104-a095);
+  a104=(a016*a104);
+  a095=(a073*a002);
+  a104=(a104+a095);
+  a074=(a074+a104);
+  a074=(a074/a066);
+  a104=(a070/a066);
+  a092=(a104*a092);
+  a074=(a074-a092);
+  a092=(a011*a074);
+  a075=(a075+a092);
+  a024=(a024-a075);
+  a075=(a061*a072);
+  a092=(a059*a027);
+  a075=(a075-a092);
+  a092=(a063*a016);
+  a075=(a075+a092);
+  a092=(a058*a070);
+  a075=(a075-a092);
+  a075=(a075/a053);
+  a094=(a075*a094);
+  a092=(a061*a025);
+  a100=(a072*a100);
+  a092=(a092-a100);
+  a098=(a027*a098);
+  a100=(a059*a008);
+  a098=(a098+a100);
+  a092=(a092-a098);
+  a099=(a016*a099);
+  a098=(a063*a002);
+  a099=(a099+a098);
+  a092=(a092+a099);
+  a076=(a070*a076);
+  a099=(a058*a074);
+  a076=(a076+a099);
+  a092=(a092-a076);
+  a092=(a092/a053);
+  a076=(a075/a053);
+  a019=(a076*a019);
+  a092=(a092-a019);
+  a019=(a047*a092);
+  a094=(a094+a019);
+  a024=(a024-a094);
+  a084=(a027*a084);
+  a008=(a042*a008);
+  a084=(a084+a008);
+  a025=(a038*a025);
+  a091=(a072*a091);
+  a025=(a025-a091);
+  a084=(a084+a025);
+  a079=(a016*a079);
+  a002=(a044*a002);
+  a079=(a079+a002);
+  a084=(a084-a079);
+  a078=(a070*a078);
+  a079=(a041*a074);
+  a078=(a078+a079);
+  a084=(a084-a078);
+  a097=(a075*a097);
+  a078=(a049*a092);
+  a097=(a097+a078);
+  a084=(a084-a097);
+  a084=(a084/a036);
+  a097=(a042*a027);
+  a078=(a038*a072);
+  a097=(a097+a078);
+  a078=(a044*a016);
+  a097=(a097-a078);
+  a078=(a041*a070);
+  a097=(a097-a078);
+  a078=(a049*a075);
+  a097=(a097-a078);
+  a097=(a097/a036);
+  a078=(a097/a036);
+  a085=(a078*a085);
+  a084=(a084-a085);
+  a084=(a020*a084);
+  a032=(a097*a032);
+  a084=(a084-a032);
+  a024=(a024-a084);
+  a024=(a024/a005);
+  a084=(a020*a027);
+  a032=(a009*a016);
+  a084=(a084+a032);
+  a032=(a011*a070);
+  a084=(a084-a032);
+  a032=(a047*a075);
+  a084=(a084-a032);
+  a032=(a020*a097);
+  a084=(a084-a032);
+  a084=(a084/a005);
+  a084=(a084/a005);
+  a030=(a084*a030);
+  a024=(a024-a030);
+  if (res[0]!=0) res[0][17]=a024;
+  if (res[0]!=0) res[0][18]=a092;
+  if (res[0]!=0) res[0][19]=a074;
+  if (res[0]!=0) res[0][20]=a001;
+  if (res[0]!=0) res[0][21]=a001;
+  if (res[0]!=0) res[0][22]=a001;
+  if (res[0]!=0) res[0][23]=a001;
+  a074=(a020*a004);
+  a074=(a074+a093);
+  a093=(a069*a004);
+  a092=(a073*a010);
+  a093=(a093+a092);
+  a093=(a093/a066);
+  a092=(a011*a093);
+  a074=(a074-a092);
+  a092=(a063*a010);
+  a024=(a059*a004);
+  a092=(a092-a024);
+  a024=(a058*a093);
+  a092=(a092-a024);
+  a092=(a092/a053);
+  a024=(a047*a092);
+  a074=(a074-a024);
+  a024=(a042*a004);
+  a030=(a044*a010);
+  a024=(a024-a030);
+  a030=(a041*a093);
+  a024=(a024-a030);
+  a030=(a049*a092);
+  a024=(a024-a030);
+  a024=(a024/a036);
+  a024=(a020*a024);
+  a074=(a074-a024);
+  a074=(a074/a005);
+  if (res[0]!=0) res[0][24]=a074;
+  if (res[0]!=0) res[0][25]=a092;
+  if (res[0]!=0) res[0][26]=a093;
+  if (res[0]!=0) res[0][27]=a001;
+  if (res[0]!=0) res[0][28]=a001;
+  if (res[0]!=0) res[0][29]=a001;
+  if (res[0]!=0) res[0][30]=a001;
+  a093=(a009*a007);
+  a092=(a071*a004);
+  a074=(a073*a007);
+  a092=(a092+a074);
+  a092=(a092/a066);
+  a074=(a011*a092);
+  a093=(a093-a074);
+  a074=(a061*a004);
+  a024=(a063*a007);
+  a074=(a074+a024);
+  a024=(a058*a092);
+  a074=(a074-a024);
+  a074=(a074/a053);
+  a024=(a047*a074);
+  a093=(a093-a024);
+  a024=(a038*a004);
+  a030=(a044*a007);
+  a024=(a024-a030);
+  a030=(a041*a092);
+  a024=(a024-a030);
+  a030=(a049*a074);
+  a024=(a024-a030);
+  a024=(a024/a036);
+  a024=(a020*a024);
+  a093=(a093-a024);
+  a093=(a093/a005);
+  if (res[0]!=0) res[0][31]=a093;
+  if (res[0]!=0) res[0][32]=a074;
+  if (res[0]!=0) res[0][33]=a092;
+  if (res[0]!=0) res[0][34]=a001;
+  if (res[0]!=0) res[0][35]=a001;
+  if (res[0]!=0) res[0][36]=a001;
+  if (res[0]!=0) res[0][37]=a001;
+  a092=(a020*a010);
+  a074=(a009*a033);
+  a092=(a092+a074);
+  a074=(a069*a010);
+  a093=(a071*a007);
+  a074=(a074+a093);
+  a093=(a073*a033);
+  a074=(a074+a093);
+  a074=(a074/a066);
+  a093=(a011*a074);
+  a092=(a092-a093);
+  a093=(a061*a007);
+  a024=(a059*a010);
+  a093=(a093-a024);
+  a024=(a063*a033);
+  a093=(a093+a024);
+  a024=(a058*a074);
+  a093=(a093-a024);
+  a093=(a093/a053);
+  a024=(a047*a093);
+  a092=(a092-a024);
+  a024=(a042*a010);
+  a030=(a038*a007);
+  a024=(a024+a030);
+  a030=(a044*a033);
+  a024=(a024-a030);
+  a030=(a041*a074);
+  a024=(a024-a030);
+  a030=(a049*a093);
+  a024=(a024-a030);
+  a024=(a024/a036);
+  a024=(a020*a024);
+  a092=(a092-a024);
+  a092=(a092/a005);
+  if (res[0]!=0) res[0][38]=a092;
+  if (res[0]!=0) res[0][39]=a093;
+  if (res[0]!=0) res[0][40]=a074;
+  if (res[0]!=0) res[0][41]=a001;
+  if (res[0]!=0) res[0][42]=a001;
+  if (res[0]!=0) res[0][43]=a001;
+  if (res[0]!=0) res[0][44]=a001;
+  a014=CLIMB_F(cos)(a014);
+  a013=(a013*a014);
+  a022=(a022*a013);
+  a022=(a012*a022);
+  a014=(a021*a022);
+  a001=(a020*a014);
+  a029=(a029*a022);
+  a029=(a029/a031);
+  a028=(a028*a029);
+  a031=(a027*a028);
+  a001=(a001-a031);
+  a031=(a022/a005);
+  a018=(a018*a029);
+  a031=(a031-a018);
+  a018=(a016*a031);
+  a026=(a026*a022);
+  a015=(a015*a013);
+  a006=(a006*a015);
+  a015=(a021*a006);
+  a026=(a026-a015);
+  a017=(a017*a013);
+  a012=(a012*a017);
+  a003=(a003*a012);
+  a026=(a026-a003);
+  a003=(a009*a026);
+  a018=(a018+a003);
+  a001=(a001+a018);
+  a018=(a020*a022);
+  a010=(a010*a028);
+  a018=(a018-a010);
+  a033=(a033*a031);
+  a010=(a009*a006);
+  a033=(a033-a010);
+  a018=(a018+a033);
+  a033=(a070*a018);
+  a010=(a020*a018);
+  a003=(a011*a028);
+  a010=(a010-a003);
+  a022=(a022-a010);
+  a010=(a018/a005);
+  a077=(a077*a029);
+  a010=(a010-a077);
+  a077=(a040*a010);
+  a003=(a028/a005);
+  a080=(a080*a029);
+  a003=(a003+a080);
+  a080=(a003/a036);
+  a083=(a083*a028);
+  a037=(a037*a083);
+  a086=(a086*a003);
+  a037=(a037-a086);
+  a086=(a020*a031);
+  a003=(a009*a028);
+  a086=(a086-a003);
+  a039=(a039*a086);
+  a037=(a037+a039);
+  a037=(a037/a087);
+  a082=(a082*a037);
+  a080=(a080+a082);
+  a035=(a035*a080);
+  a077=(a077-a035);
+  a035=(a042*a022);
+  a083=(a083/a036);
+  a089=(a089*a037);
+  a083=(a083-a089);
+  a034=(a034*a083);
+  a035=(a035+a034);
+  a077=(a077+a035);
+  a035=(a038*a012);
+  a090=(a090*a037);
+  a034=(a007*a090);
+  a035=(a035+a034);
+  a077=(a077-a035);
+  a086=(a086/a036);
+  a088=(a088*a037);
+  a086=(a086-a088);
+  a043=(a043*a086);
+  a018=(a009*a018);
+  a088=(a011*a031);
+  a018=(a018+a088);
+  a006=(a006+a018);
+  a018=(a044*a006);
+  a043=(a043-a018);
+  a077=(a077-a043);
+  a043=(a042*a077);
+  a018=(a041*a083);
+  a043=(a043+a018);
+  a022=(a022-a043);
+  a043=(a040*a077);
+  a018=(a041*a080);
+  a043=(a043-a018);
+  a043=(a043-a010);
+  a010=(a057*a043);
+  a007=(a007*a031);
+  a018=(a009*a012);
+  a007=(a007-a018);
+  a018=(a007/a005);
+  a096=(a096*a029);
+  a018=(a018-a096);
+  a096=(a040*a018);
+  a048=(a048*a080);
+  a096=(a096-a048);
+  a048=(a020*a007);
+  a088=(a047*a028);
+  a048=(a048-a088);
+  a088=(a042*a048);
+  a050=(a050*a083);
+  a088=(a088+a050);
+  a096=(a096-a088);
+  a004=(a004*a090);
+  a096=(a096-a004);
+  a051=(a051*a086);
+  a009=(a009*a007);
+  a031=(a047*a031);
+  a009=(a009+a031);
+  a009=(a012+a009);
+  a031=(a044*a009);
+  a051=(a051-a031);
+  a096=(a096-a051);
+  a040=(a040*a096);
+  a080=(a049*a080);
+  a040=(a040-a080);
+  a040=(a040-a018);
+  a018=(a040/a053);
+  a052=(a052*a040);
+  a040=(a042*a096);
+  a080=(a049*a083);
+  a040=(a040+a080);
+  a048=(a048+a040);
+  a054=(a054*a048);
+  a052=(a052+a054);
+  a054=(a038*a096);
+  a040=(a049*a090);
+  a054=(a054-a040);
+  a055=(a055*a054);
+  a052=(a052-a055);
+  a055=(a044*a096);
+  a040=(a049*a086);
+  a055=(a055+a040);
+  a055=(a055-a009);
+  a056=(a056*a055);
+  a052=(a052+a056);
+  a052=(a052/a101);
+  a081=(a081*a052);
+  a018=(a018-a081);
+  a046=(a046*a018);
+  a010=(a010+a046);
+  a046=(a059*a022);
+  a048=(a048/a053);
+  a103=(a103*a052);
+  a048=(a048-a103);
+  a045=(a045*a048);
+  a046=(a046+a045);
+  a010=(a010-a046);
+  a046=(a038*a077);
+  a045=(a041*a090);
+  a046=(a046-a045);
+  a046=(a012+a046);
+  a045=(a061*a046);
+  a054=(a054/a053);
+  a105=(a105*a052);
+  a054=(a054+a105);
+  a060=(a060*a054);
+  a045=(a045+a060);
+  a010=(a010-a045);
+  a045=(a044*a077);
+  a060=(a041*a086);
+  a045=(a045+a060);
+  a045=(a045-a006);
+  a006=(a063*a045);
+  a055=(a055/a053);
+  a106=(a106*a052);
+  a055=(a055-a106);
+  a062=(a062*a055);
+  a006=(a006+a062);
+  a010=(a010+a006);
+  a006=(a059*a010);
+  a062=(a058*a048);
+  a006=(a006+a062);
+  a022=(a022+a006);
+  a006=(a022/a066);
+  a057=(a057*a010);
+  a018=(a058*a018);
+  a057=(a057+a018);
+  a043=(a043-a057);
+  a065=(a065*a043);
+  a064=(a064*a022);
+  a065=(a065+a064);
+  a064=(a061*a010);
+  a022=(a058*a054);
+  a064=(a064-a022);
+  a046=(a046+a064);
+  a067=(a067*a046);
+  a065=(a065-a067);
+  a067=(a063*a010);
+  a064=(a058*a055);
+  a067=(a067+a064);
+  a045=(a045-a067);
+  a068=(a068*a045);
+  a065=(a065+a068);
+  a065=(a065/a023);
+  a107=(a107*a065);
+  a006=(a006-a107);
+  a006=(a027*a006);
+  a069=(a069*a014);
+  a006=(a006+a069);
+  a046=(a046/a066);
+  a108=(a108*a065);
+  a046=(a046+a108);
+  a046=(a072*a046);
+  a021=(a021*a012);
+  a071=(a071*a021);
+  a046=(a046+a071);
+  a006=(a006-a046);
+  a045=(a045/a066);
+  a102=(a102*a065);
+  a045=(a045-a102);
+  a045=(a016*a045);
+  a073=(a073*a026);
+  a045=(a045+a073);
+  a006=(a006+a045);
+  a006=(a006/a066);
+  a104=(a104*a065);
+  a006=(a006-a104);
+  a011=(a011*a006);
+  a033=(a033+a011);
+  a001=(a001-a033);
+  a007=(a075*a007);
+  a055=(a016*a055);
+  a063=(a063*a026);
+  a055=(a055+a063);
+  a054=(a072*a054);
+  a061=(a061*a021);
+  a054=(a054+a061);
+  a048=(a027*a048);
+  a059=(a059*a014);
+  a048=(a048+a059);
+  a054=(a054+a048);
+  a055=(a055-a054);
+  a010=(a070*a010);
+  a058=(a058*a006);
+  a010=(a010+a058);
+  a055=(a055-a010);
+  a055=(a055/a053);
+  a076=(a076*a052);
+  a055=(a055-a076);
+  a047=(a047*a055);
+  a007=(a007+a047);
+  a001=(a001-a007);
+  a027=(a027*a083);
+  a042=(a042*a014);
+  a027=(a027+a042);
+  a072=(a072*a090);
+  a038=(a038*a021);
+  a072=(a072+a038);
+  a027=(a027-a072);
+  a016=(a016*a086);
+  a044=(a044*a026);
+  a016=(a016+a044);
+  a027=(a027-a016);
+  a070=(a070*a077);
+  a041=(a041*a006);
+  a070=(a070+a041);
+  a027=(a027-a070);
+  a075=(a075*a096);
+  a049=(a049*a055);
+  a075=(a075+a049);
+  a027=(a027-a075);
+  a027=(a027/a036);
+  a078=(a078*a037);
+  a027=(a027-a078);
+  a020=(a020*a027);
+  a097=(a097*a028);
+  a020=(a020-a097);
+  a001=(a001-a020);
+  a001=(a001/a005);
+  a084=(a084*a029);
+  a001=(a001-a084);
+  if (res[0]!=0) res[0][45]=a001;
+  if (res[0]!=0) res[0][46]=a055;
+  if (res[0]!=0) res[0][47]=a006;
+  if (res[0]!=0) res[0][48]=a000;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f60(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_release_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_release_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_release_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_release_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_release_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_release_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_release_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100;
+  a000=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a000;
+  if (res[0]!=0) res[0][1]=a000;
+  a001=arg[0][2];
+  a002=CLIMB_F(cos)(a001);
+  a003=arg[1][2];
+  a004=arg[1][1];
+  a005=(a003*a004);
+  a006=arg[1][8];
+  a007=arg[1][0];
+  a008=(a006*a007);
+  a009=(a006*a004);
+  a008=(a008+a009);
+  a009=arg[1][3];
+  a010=(a009*a007);
+  a011=arg[0][5];
+  a012=casadi_sq(a011);
+  a013=(a010*a012);
+  a014=(a013*a002);
+  a008=(a008+a014);
+  a014=arg[1][4];
+  a015=(a014*a004);
+  a016=(a015*a012);
+  a017=arg[1][10];
+  a018=arg[0][6];
+  a019=CLIMB_F(sin)(a018);
+  a020=(a017*a019);
+  a021=CLIMB_F(cos)(a020);
+  a022=(a002*a021);
+  a001=CLIMB_F(sin)(a001);
+  a020=CLIMB_F(sin)(a020);
+  a023=(a001*a020);
+  a022=(a022-a023);
+  a023=(a016*a022);
+  a008=(a008-a023);
+  a012=(a005*a012);
+  a023=(a012*a002);
+  a008=(a008+a023);
+  a023=(a017*a014);
+  a024=(a023*a004);
+  a025=arg[1][9];
+  a026=casadi_sq(a025);
+  a024=(a024*a026);
+  a027=(a024*a019);
+  a028=(a001*a021);
+  a029=(a002*a020);
+  a028=(a028+a029);
+  a029=(a027*a028);
+  a008=(a008+a029);
+  a029=casadi_sq(a017);
+  a029=(a029*a014);
+  a030=(a029*a004);
+  a030=(a030*a026);
+  a018=CLIMB_F(cos)(a018);
+  a031=casadi_sq(a018);
+  a032=(a030*a031);
+  a033=(a032*a022);
+  a008=(a008-a033);
+  a033=-CLIMB_R(2.);
+  a034=(a033*a017);
+  a034=(a034*a014);
+  a034=(a034*a004);
+  a034=(a034*a025);
+  a035=(a034*a011);
+  a036=(a035*a018);
+  a037=(a036*a022);
+  a008=(a008+a037);
+  a037=(a010*a002);
+  a038=(a015*a022);
+  a037=(a037-a038);
+  a038=(a005*a002);
+  a037=(a037+a038);
+  a038=(a007+a004);
+  a039=CLIMB_R(1.);
+  a040=casadi_sq(a038);
+  a040=(a039+a040);
+  a041=casadi_sq(a037);
+  a040=(a040+a041);
+  a040=CLIMB_F(sqrt)(a040);
+  a041=(a038/a040);
+  a042=(a037*a041);
+  a043=arg[1][5];
+  a044=arg[1][6];
+  a043=(a043+a044);
+  a045=casadi_sq(a009);
+  a045=(a045*a007);
+  a043=(a043+a045);
+  a045=casadi_sq(a014);
+  a046=(a045*a004);
+  a043=(a043+a046);
+  a046=casadi_sq(a003);
+  a046=(a046*a004);
+  a043=(a043+a046);
+  a033=(a033*a014);
+  a033=(a033*a003);
+  a033=(a033*a004);
+  a046=(a033*a021);
+  a043=(a043+a046);
+  a046=(a037/a040);
+  a047=(a043*a046);
+  a042=(a042+a047);
+  a047=(a042/a040);
+  a048=(a041/a040);
+  a049=casadi_sq(a048);
+  a050=casadi_sq(a041);
+  a039=(a039-a050);
+  a050=casadi_sq(a039);
+  a049=(a049+a050);
+  a050=arg[1][11];
+  a051=casadi_sq(a050);
+  a049=(a049+a051);
+  a051=(a041*a046);
+  a052=casadi_sq(a051);
+  a049=(a049+a052);
+  a049=CLIMB_F(sqrt)(a049);
+  a052=(a048/a049);
+  a053=(a047*a052);
+  a054=(a042*a041);
+  a054=(a037-a054);
+  a055=(a039/a049);
+  a056=(a054*a055);
+  a053=(a053+a056);
+  a056=(a010*a001);
+  a057=(a015*a028);
+  a056=(a056-a057);
+  a057=(a005*a001);
+  a056=(a056+a057);
+  a050=(a050/a049);
+  a057=(a056*a050);
+  a053=(a053-a057);
+  a057=(a042*a046);
+  a057=(a043-a057);
+  a058=(a051/a049);
+  a059=(a057*a058);
+  a053=(a053-a059);
+  a059=(a053/a049);
+  a060=(a053*a052);
+  a060=(a060-a047);
+  a061=(a056*a046);
+  a062=(a061/a040);
+  a063=(a062*a052);
+  a064=(a061*a041);
+  a065=(a064*a055);
+  a063=(a063-a065);
+  a065=(a038*a050);
+  a063=(a063-a065);
+  a065=(a061*a046);
+  a065=(a056-a065);
+  a066=(a065*a058);
+  a063=(a063-a066);
+  a066=(a063*a052);
+  a066=(a066-a062);
+  a067=casadi_sq(a066);
+  a068=(a063*a055);
+  a068=(a064+a068);
+  a069=casadi_sq(a068);
+  a067=(a067+a069);
+  a069=(a063*a050);
+  a069=(a038+a069);
+  a070=casadi_sq(a069);
+  a067=(a067+a070);
+  a070=(a063*a058);
+  a070=(a065+a070);
+  a071=casadi_sq(a070);
+  a067=(a067+a071);
+  a067=CLIMB_F(sqrt)(a067);
+  a071=(a066/a067);
+  a072=(a060*a071);
+  a073=(a053*a055);
+  a073=(a054-a073);
+  a074=(a068/a067);
+  a075=(a073*a074);
+  a072=(a072-a075);
+  a075=(a053*a050);
+  a075=(a056+a075);
+  a076=(a069/a067);
+  a077=(a075*a076);
+  a072=(a072+a077);
+  a077=(a053*a058);
+  a077=(a057+a077);
+  a078=(a070/a067);
+  a079=(a077*a078);
+  a072=(a072+a079);
+  a079=(a063/a049);
+  a080=(a079/a067);
+  a081=(a072*a080);
+  a059=(a059-a081);
+  a081=(a072*a071);
+  a081=(a060-a081);
+  a082=casadi_sq(a081);
+  a083=(a072*a074);
+  a083=(a073+a083);
+  a084=casadi_sq(a083);
+  a082=(a082+a084);
+  a084=(a072*a076);
+  a084=(a075-a084);
+  a085=casadi_sq(a084);
+  a082=(a082+a085);
+  a085=(a072*a078);
+  a085=(a077-a085);
+  a086=casadi_sq(a085);
+  a082=(a082+a086);
+  a082=CLIMB_F(sqrt)(a082);
+  a086=(a059/a082);
+  a087=(a008*a086);
+  a088=(a087/a082);
+  a089=(a084+a084);
+  a090=(a083/a082);
+  a091=(a016*a028);
+  a092=(a013*a001);
+  a091=(a091-a092);
+  a092=(a012*a001);
+  a091=(a091-a092);
+  a092=(a027*a022);
+  a091=(a091+a092);
+  a092=(a030*a028);
+  a093=(a092*a031);
+  a091=(a091+a093);
+  a093=CLIMB_R(2.);
+  a093=(a093*a017);
+  a093=(a093*a014);
+  a094=(a093*a004);
+  a094=(a094*a025);
+  a095=(a094*a011);
+  a096=(a095*a028);
+  a097=(a096*a018);
+  a091=(a091+a097);
+  a097=(a090*a091);
+  a084=(a084/a082);
+  a098=(a084*a008);
+  a097=(a097+a098);
+  a098=(a085/a082);
+  a009=(a009*a006);
+  a009=(a009*a007);
+  a007=(a009*a001);
+  a044=(a017*a044);
+  a044=(a044*a026);
+  a099=(a044*a019);
+  a007=(a007-a099);
+  a014=(a014*a006);
+  a014=(a014*a004);
+  a099=(a014*a028);
+  a007=(a007-a099);
+  a006=(a006*a003);
+  a006=(a006*a004);
+  a099=(a006*a001);
+  a007=(a007+a099);
+  a045=(a017*a045);
+  a045=(a045*a004);
+  a045=(a045*a026);
+  a099=(a045*a019);
+  a007=(a007-a099);
+  a023=(a023*a003);
+  a023=(a023*a004);
+  a023=(a023*a026);
+  a099=(a023*a019);
+  a100=(a099*a021);
+  a007=(a007+a100);
+  a029=(a029*a003);
+  a029=(a029*a004);
+  a029=(a029*a026);
+  a026=(a029*a020);
+  a100=(a026*a031);
+  a007=(a007+a100);
+  a093=(a093*a003);
+  a093=(a093*a004);
+  a093=(a093*a025);
+  a025=(a093*a011);
+  a004=(a025*a020);
+  a003=(a004*a018);
+  a007=(a007+a003);
+  a003=(a098*a007);
+  a097=(a097+a003);
+  a097=(a097/a082);
+  a003=(a097/a082);
+  a003=(a003*a059);
+  a059=(a098/a082);
+  a100=(a007*a086);
+  a059=(a059*a100);
+  a003=(a003+a059);
+  a059=(a084/a082);
+  a059=(a059*a087);
+  a003=(a003+a059);
+  a059=(a090/a082);
+  a087=(a091*a086);
+  a059=(a059*a087);
+  a003=(a003+a059);
+  a059=(a082+a082);
+  a003=(a003/a059);
+  a089=(a089*a003);
+  a088=(a088-a089);
+  a081=(a081+a081);
+  a081=(a081*a003);
+  a089=(a071*a081);
+  a059=(a097*a080);
+  a100=(a100/a082);
+  a085=(a085+a085);
+  a085=(a085*a003);
+  a100=(a100-a085);
+  a085=(a078*a100);
+  a059=(a059+a085);
+  a085=(a076*a088);
+  a059=(a059+a085);
+  a089=(a089-a059);
+  a087=(a087/a082);
+  a083=(a083+a083);
+  a083=(a083*a003);
+  a087=(a087-a083);
+  a083=(a074*a087);
+  a089=(a089+a083);
+  a083=(a076*a089);
+  a083=(a088+a083);
+  a003=(a007*a080);
+  a082=(a072*a100);
+  a003=(a003-a082);
+  a077=(a077*a089);
+  a003=(a003+a077);
+  a077=(a003/a067);
+  a070=(a070+a070);
+  a082=(a074*a091);
+  a059=(a076*a008);
+  a082=(a082-a059);
+  a059=(a078*a007);
+  a082=(a082-a059);
+  a059=(a072*a097);
+  a082=(a082+a059);
+  a082=(a082/a067);
+  a059=(a082/a067);
+  a059=(a059*a079);
+  a079=(a078/a067);
+  a079=(a079*a003);
+  a059=(a059-a079);
+  a079=(a076/a067);
+  a003=(a008*a080);
+  a088=(a072*a088);
+  a003=(a003-a088);
+  a075=(a075*a089);
+  a003=(a003+a075);
+  a079=(a079*a003);
+  a059=(a059-a079);
+  a079=(a074/a067);
+  a075=(a072*a087);
+  a088=(a091*a080);
+  a075=(a075-a088);
+  a073=(a073*a089);
+  a075=(a075-a073);
+  a079=(a079*a075);
+  a059=(a059-a079);
+  a079=(a071/a067);
+  a072=(a072*a081);
+  a060=(a060*a089);
+  a072=(a072+a060);
+  a079=(a079*a072);
+  a059=(a059-a079);
+  a079=(a067+a067);
+  a059=(a059/a079);
+  a070=(a070*a059);
+  a077=(a077+a070);
+  a070=(a058*a077);
+  a079=(a082/a049);
+  a070=(a070-a079);
+  a003=(a003/a067);
+  a069=(a069+a069);
+  a069=(a069*a059);
+  a003=(a003+a069);
+  a069=(a050*a003);
+  a070=(a070+a069);
+  a075=(a075/a067);
+  a068=(a068+a068);
+  a068=(a068*a059);
+  a075=(a075+a068);
+  a068=(a055*a075);
+  a070=(a070+a068);
+  a072=(a072/a067);
+  a066=(a066+a066);
+  a066=(a066*a059);
+  a072=(a072+a066);
+  a066=(a052*a072);
+  a070=(a070+a066);
+  a066=(a058*a070);
+  a066=(a077-a066);
+  a059=(a083+a066);
+  a067=(a055*a070);
+  a067=(a075-a067);
+  a068=(a041*a067);
+  a069=(a046*a066);
+  a068=(a068-a069);
+  a069=(a052*a070);
+  a069=(a069-a072);
+  a079=(a069/a040);
+  a068=(a068+a079);
+  a079=(a046*a068);
+  a059=(a059+a079);
+  a079=(a097/a049);
+  a060=(a078*a089);
+  a100=(a100+a060);
+  a060=(a058*a100);
+  a079=(a079+a060);
+  a060=(a050*a083);
+  a079=(a079+a060);
+  a071=(a071*a089);
+  a071=(a071-a081);
+  a081=(a052*a071);
+  a079=(a079+a081);
+  a089=(a074*a089);
+  a087=(a087-a089);
+  a089=(a055*a087);
+  a079=(a079-a089);
+  a089=(a050*a079);
+  a059=(a059-a089);
+  a089=(a005*a059);
+  a081=(a010*a059);
+  a089=(a089+a081);
+  a078=(a078*a080);
+  a098=(a098*a086);
+  a078=(a078+a098);
+  a098=(a058/a049);
+  a078=(a078+a098);
+  a006=(a006*a078);
+  a089=(a089+a006);
+  a009=(a009*a078);
+  a089=(a089+a009);
+  a090=(a090*a086);
+  a074=(a074*a080);
+  a090=(a090-a074);
+  a074=(a055/a049);
+  a090=(a090-a074);
+  a009=(a012*a090);
+  a089=(a089-a009);
+  a009=(a013*a090);
+  a089=(a089-a009);
+  a089=(a002*a089);
+  a009=(a018*a090);
+  a095=(a095*a009);
+  a059=(a015*a059);
+  a014=(a014*a078);
+  a059=(a059+a014);
+  a095=(a095-a059);
+  a059=(a031*a090);
+  a059=(a030*a059);
+  a095=(a095+a059);
+  a059=(a016*a090);
+  a095=(a095+a059);
+  a076=(a076*a080);
+  a084=(a084*a086);
+  a076=(a076+a084);
+  a084=(a050/a049);
+  a076=(a076+a084);
+  a086=(a027*a076);
+  a095=(a095+a086);
+  a095=(a022*a095);
+  a027=(a027*a090);
+  a036=(a036*a076);
+  a027=(a027+a036);
+  a032=(a032*a076);
+  a027=(a027-a032);
+  a016=(a016*a076);
+  a027=(a027-a016);
+  a016=(a055*a079);
+  a016=(a087+a016);
+  a032=(a052*a079);
+  a032=(a032-a071);
+  a036=(a032/a040);
+  a086=(a058*a079);
+  a086=(a100-a086);
+  a080=(a046*a086);
+  a059=(a041*a016);
+  a080=(a080+a059);
+  a036=(a036-a080);
+  a080=(a041*a036);
+  a080=(a016+a080);
+  a068=(a056*a068);
+  a066=(a061*a066);
+  a068=(a068-a066);
+  a066=(a042*a086);
+  a068=(a068-a066);
+  a043=(a043*a036);
+  a068=(a068+a043);
+  a100=(a053*a100);
+  a077=(a063*a077);
+  a100=(a100+a077);
+  a065=(a065*a070);
+  a100=(a100-a065);
+  a057=(a057*a079);
+  a100=(a100-a057);
+  a057=(a007/a049);
+  a100=(a100+a057);
+  a057=(a100/a049);
+  a051=(a051+a051);
+  a050=(a050*a008);
+  a055=(a055*a091);
+  a050=(a050-a055);
+  a058=(a058*a007);
+  a050=(a050+a058);
+  a097=(a053*a097);
+  a050=(a050+a097);
+  a082=(a063*a082);
+  a050=(a050-a082);
+  a050=(a050/a049);
+  a050=(a050/a049);
+  a052=(a052/a049);
+  a072=(a063*a072);
+  a082=(a062*a070);
+  a072=(a072+a082);
+  a071=(a053*a071);
+  a072=(a072+a071);
+  a071=(a047*a079);
+  a072=(a072+a071);
+  a052=(a052*a072);
+  a050=(a050+a052);
+  a098=(a098*a100);
+  a050=(a050+a098);
+  a075=(a063*a075);
+  a064=(a064*a070);
+  a075=(a075-a064);
+  a087=(a053*a087);
+  a075=(a075-a087);
+  a054=(a054*a079);
+  a075=(a075+a054);
+  a091=(a091/a049);
+  a075=(a075-a091);
+  a074=(a074*a075);
+  a050=(a050+a074);
+  a053=(a053*a083);
+  a063=(a063*a003);
+  a053=(a053+a063);
+  a038=(a038*a070);
+  a053=(a053-a038);
+  a056=(a056*a079);
+  a053=(a053-a056);
+  a008=(a008/a049);
+  a053=(a053+a008);
+  a084=(a084*a053);
+  a050=(a050+a084);
+  a084=(a049+a049);
+  a050=(a050/a084);
+  a051=(a051*a050);
+  a057=(a057-a051);
+  a051=(a041*a057);
+  a068=(a068+a051);
+  a051=(a068/a040);
+  a080=(a080+a051);
+  a051=(a037+a037);
+  a062=(a062/a040);
+  a062=(a062*a069);
+  a047=(a047/a040);
+  a047=(a047*a032);
+  a062=(a062+a047);
+  a047=(a046/a040);
+  a047=(a047*a068);
+  a062=(a062+a047);
+  a047=(a048/a040);
+  a072=(a072/a049);
+  a068=(a048+a048);
+  a068=(a068*a050);
+  a072=(a072-a068);
+  a047=(a047*a072);
+  a062=(a062+a047);
+  a061=(a061*a067);
+  a042=(a042*a016);
+  a061=(a061-a042);
+  a037=(a037*a036);
+  a061=(a061+a037);
+  a057=(a046*a057);
+  a061=(a061+a057);
+  a041=(a041+a041);
+  a075=(a075/a049);
+  a039=(a039+a039);
+  a039=(a039*a050);
+  a075=(a075-a039);
+  a041=(a041*a075);
+  a061=(a061-a041);
+  a072=(a072/a040);
+  a061=(a061+a072);
+  a048=(a048*a061);
+  a062=(a062+a048);
+  a040=(a040+a040);
+  a062=(a062/a040);
+  a051=(a051*a062);
+  a080=(a080-a051);
+  a051=(a015*a080);
+  a027=(a027-a051);
+  a027=(a028*a027);
+  a095=(a095-a027);
+  a089=(a089+a095);
+  a012=(a012*a076);
+  a013=(a013*a076);
+  a012=(a012+a013);
+  a013=(a005*a080);
+  a012=(a012+a013);
+  a080=(a010*a080);
+  a012=(a012+a080);
+  a012=(a001*a012);
+  a089=(a089-a012);
+  if (res[0]!=0) res[0][2]=a089;
+  if (res[0]!=0) res[0][3]=a000;
+  if (res[0]!=0) res[0][4]=a000;
+  a000=(a018*a078);
+  a089=(a020*a000);
+  a093=(a093*a089);
+  a009=(a028*a009);
+  a094=(a094*a009);
+  a093=(a093+a094);
+  a094=(a022*a076);
+  a009=(a018*a094);
+  a034=(a034*a009);
+  a093=(a093+a034);
+  a011=(a011+a011);
+  a034=(a028*a090);
+  a034=(a015*a034);
+  a001=(a001*a090);
+  a009=(a005*a001);
+  a001=(a010*a001);
+  a009=(a009+a001);
+  a034=(a034-a009);
+  a002=(a002*a076);
+  a005=(a005*a002);
+  a034=(a034+a005);
+  a015=(a015*a094);
+  a034=(a034-a015);
+  a010=(a010*a002);
+  a034=(a034+a010);
+  a011=(a011*a034);
+  a093=(a093+a011);
+  if (res[0]!=0) res[0][5]=a093;
+  a093=(a021*a078);
+  a023=(a023*a093);
+  a045=(a045*a078);
+  a023=(a023-a045);
+  a044=(a044*a078);
+  a023=(a023-a044);
+  a022=(a022*a090);
+  a022=(a024*a022);
+  a023=(a023+a022);
+  a028=(a028*a076);
+  a024=(a024*a028);
+  a023=(a023+a024);
+  a025=(a025*a000);
+  a031=(a031*a078);
+  a029=(a029*a031);
+  a025=(a025+a029);
+  a021=(a021*a025);
+  a046=(a046*a036);
+  a086=(a086+a046);
+  a033=(a033*a086);
+  a099=(a099*a078);
+  a033=(a033+a099);
+  a020=(a020*a033);
+  a021=(a021-a020);
+  a021=(a021+a095);
+  a017=(a017*a021);
+  a023=(a023+a017);
+  a023=(a018*a023);
+  a004=(a004*a078);
+  a096=(a096*a090);
+  a004=(a004+a096);
+  a035=(a035*a094);
+  a004=(a004+a035);
+  a018=(a018+a018);
+  a026=(a026*a078);
+  a092=(a092*a090);
+  a026=(a026+a092);
+  a030=(a030*a094);
+  a026=(a026-a030);
+  a018=(a018*a026);
+  a004=(a004+a018);
+  a019=(a019*a004);
+  a023=(a023-a019);
+  if (res[0]!=0) res[0][6]=a023;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f61(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_release_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_release_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_release_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_release_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_release_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_release_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_release_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_release_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_release_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_release_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0][0];
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=CLIMB_R(1.);
+  a05=casadi_sq(a03);
+  a05=(a04+a05);
+  a06=arg[1][3];
+  a07=(a06*a01);
+  a08=CLIMB_F(cos)(a00);
+  a09=(a07*a08);
+  a10=arg[1][4];
+  a11=(a10*a02);
+  a12=arg[1][10];
+  a13=arg[0][6];
+  a14=CLIMB_F(sin)(a13);
+  a12=(a12*a14);
+  a14=CLIMB_F(cos)(a12);
+  a15=(a08*a14);
+  a00=CLIMB_F(sin)(a00);
+  a12=CLIMB_F(sin)(a12);
+  a16=(a00*a12);
+  a15=(a15-a16);
+  a15=(a11*a15);
+  a09=(a09-a15);
+  a15=arg[1][2];
+  a16=(a15*a02);
+  a17=(a16*a08);
+  a09=(a09+a17);
+  a17=casadi_sq(a09);
+  a05=(a05+a17);
+  a05=CLIMB_F(sqrt)(a05);
+  a17=(a03/a05);
+  a18=arg[0][5];
+  a19=(a18*a09);
+  a20=arg[0][3];
+  a21=(a20*a03);
+  a19=(a19+a21);
+  a21=(a17*a19);
+  a22=(a09/a05);
+  a23=arg[1][5];
+  a24=arg[1][6];
+  a23=(a23+a24);
+  a06=casadi_sq(a06);
+  a06=(a06*a01);
+  a23=(a23+a06);
+  a06=casadi_sq(a10);
+  a06=(a06*a02);
+  a23=(a23+a06);
+  a06=casadi_sq(a15);
+  a06=(a06*a02);
+  a23=(a23+a06);
+  a06=-CLIMB_R(2.);
+  a06=(a06*a10);
+  a06=(a06*a15);
+  a06=(a06*a02);
+  a06=(a06*a14);
+  a23=(a23+a06);
+  a06=(a18*a23);
+  a20=(a20*a09);
+  a06=(a06+a20);
+  a20=arg[0][4];
+  a07=(a07*a00);
+  a14=(a00*a14);
+  a08=(a08*a12);
+  a14=(a14+a08);
+  a11=(a11*a14);
+  a07=(a07-a11);
+  a16=(a16*a00);
+  a07=(a07+a16);
+  a16=(a20*a07);
+  a06=(a06+a16);
+  a16=(a22*a06);
+  a21=(a21+a16);
+  a16=(a09*a17);
+  a00=(a23*a22);
+  a16=(a16+a00);
+  a00=(a16*a17);
+  a09=(a09-a00);
+  a00=(a16/a05);
+  a11=(a17/a05);
+  a14=casadi_sq(a11);
+  a08=casadi_sq(a17);
+  a04=(a04-a08);
+  a08=casadi_sq(a04);
+  a14=(a14+a08);
+  a08=arg[1][11];
+  a12=casadi_sq(a08);
+  a14=(a14+a12);
+  a12=(a17*a22);
+  a02=casadi_sq(a12);
+  a14=(a14+a02);
+  a14=CLIMB_F(sqrt)(a14);
+  a11=(a11/a14);
+  a02=(a00*a11);
+  a04=(a04/a14);
+  a15=(a09*a04);
+  a02=(a02+a15);
+  a08=(a08/a14);
+  a15=(a07*a08);
+  a02=(a02-a15);
+  a15=(a16*a22);
+  a23=(a23-a15);
+  a12=(a12/a14);
+  a15=(a23*a12);
+  a02=(a02-a15);
+  a15=(a02*a04);
+  a09=(a09-a15);
+  a15=(a02*a11);
+  a15=(a15-a00);
+  a00=(a07*a22);
+  a10=(a00/a05);
+  a01=(a10*a11);
+  a24=(a00*a17);
+  a25=(a24*a04);
+  a01=(a01-a25);
+  a25=(a03*a08);
+  a01=(a01-a25);
+  a22=(a00*a22);
+  a22=(a07-a22);
+  a25=(a22*a12);
+  a01=(a01-a25);
+  a11=(a01*a11);
+  a11=(a11-a10);
+  a10=casadi_sq(a11);
+  a25=(a01*a04);
+  a24=(a24+a25);
+  a25=casadi_sq(a24);
+  a10=(a10+a25);
+  a25=(a01*a08);
+  a25=(a03+a25);
+  a26=casadi_sq(a25);
+  a10=(a10+a26);
+  a26=(a01*a12);
+  a22=(a22+a26);
+  a26=casadi_sq(a22);
+  a10=(a10+a26);
+  a10=CLIMB_F(sqrt)(a10);
+  a11=(a11/a10);
+  a26=(a15*a11);
+  a24=(a24/a10);
+  a27=(a09*a24);
+  a26=(a26-a27);
+  a27=(a02*a08);
+  a27=(a07+a27);
+  a25=(a25/a10);
+  a28=(a27*a25);
+  a26=(a26+a28);
+  a28=(a02*a12);
+  a23=(a23+a28);
+  a22=(a22/a10);
+  a28=(a23*a22);
+  a26=(a26+a28);
+  a28=(a26*a24);
+  a09=(a09+a28);
+  a11=(a26*a11);
+  a15=(a15-a11);
+  a15=casadi_sq(a15);
+  a11=casadi_sq(a09);
+  a15=(a15+a11);
+  a11=(a26*a25);
+  a27=(a27-a11);
+  a11=casadi_sq(a27);
+  a15=(a15+a11);
+  a11=(a26*a22);
+  a23=(a23-a11);
+  a11=casadi_sq(a23);
+  a15=(a15+a11);
+  a15=CLIMB_F(sqrt)(a15);
+  a09=(a09/a15);
+  a09=(a09*a19);
+  a27=(a27/a15);
+  a18=(a18*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a27=(a27*a18);
+  a09=(a09+a27);
+  a23=(a23/a15);
+  a23=(a23*a06);
+  a09=(a09+a23);
+  a09=(a09/a15);
+  a16=(a16*a09);
+  a21=(a21-a16);
+  a25=(a25*a18);
+  a24=(a24*a19);
+  a25=(a25-a24);
+  a22=(a22*a06);
+  a25=(a25+a22);
+  a26=(a26*a09);
+  a25=(a25-a26);
+  a25=(a25/a10);
+  a00=(a00*a25);
+  a21=(a21-a00);
+  a04=(a04*a19);
+  a08=(a08*a18);
+  a04=(a04-a08);
+  a12=(a12*a06);
+  a04=(a04-a12);
+  a02=(a02*a09);
+  a04=(a04-a02);
+  a01=(a01*a25);
+  a04=(a04-a01);
+  a04=(a04/a14);
+  a17=(a17*a04);
+  a21=(a21-a17);
+  a21=(a21/a05);
+  if (res[0]!=0) res[0][3]=a21;
+  if (res[0]!=0) res[0][4]=a25;
+  if (res[0]!=0) res[0][5]=a09;
+  if (res[0]!=0) res[0][6]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f62(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_release_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_release_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_release_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_release_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_release_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_release_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_release_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_release_stance_slip_pos_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  casadi_real a108;
+  a000=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a000;
+  a001=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a001;
+  if (res[0]!=0) res[0][2]=a001;
+  if (res[0]!=0) res[0][3]=a001;
+  if (res[0]!=0) res[0][4]=a001;
+  if (res[0]!=0) res[0][5]=a001;
+  if (res[0]!=0) res[0][6]=a001;
+  if (res[0]!=0) res[0][7]=a001;
+  if (res[0]!=0) res[0][8]=a000;
+  if (res[0]!=0) res[0][9]=a001;
+  if (res[0]!=0) res[0][10]=a001;
+  if (res[0]!=0) res[0][11]=a001;
+  if (res[0]!=0) res[0][12]=a001;
+  if (res[0]!=0) res[0][13]=a001;
+  if (res[0]!=0) res[0][14]=a001;
+  if (res[0]!=0) res[0][15]=a001;
+  if (res[0]!=0) res[0][16]=a000;
+  a002=arg[1][0];
+  a003=arg[1][1];
+  a004=(a002+a003);
+  a005=casadi_sq(a004);
+  a005=(a000+a005);
+  a006=arg[1][3];
+  a007=(a006*a002);
+  a008=arg[0][2];
+  a009=CLIMB_F(cos)(a008);
+  a010=(a007*a009);
+  a011=arg[1][4];
+  a012=(a011*a003);
+  a013=arg[1][10];
+  a014=arg[0][6];
+  a015=CLIMB_F(sin)(a014);
+  a015=(a013*a015);
+  a016=CLIMB_F(cos)(a015);
+  a017=(a009*a016);
+  a008=CLIMB_F(sin)(a008);
+  a015=CLIMB_F(sin)(a015);
+  a018=(a008*a015);
+  a017=(a017-a018);
+  a018=(a012*a017);
+  a010=(a010-a018);
+  a018=arg[1][2];
+  a019=(a018*a003);
+  a020=(a019*a009);
+  a010=(a010+a020);
+  a020=casadi_sq(a010);
+  a005=(a005+a020);
+  a005=CLIMB_F(sqrt)(a005);
+  a020=(a004/a005);
+  a021=arg[0][5];
+  a022=(a008*a016);
+  a009=(a009*a015);
+  a022=(a022+a009);
+  a009=(a012*a022);
+  a007=(a007*a008);
+  a023=(a009-a007);
+  a019=(a019*a008);
+  a023=(a023-a019);
+  a008=(a021*a023);
+  a024=(a020*a008);
+  a025=(a021*a010);
+  a026=arg[0][3];
+  a027=(a026*a004);
+  a027=(a025+a027);
+  a028=(a020/a005);
+  a029=(a010+a010);
+  a030=(a029*a023);
+  a031=(a005+a005);
+  a030=(a030/a031);
+  a032=(a028*a030);
+  a033=(a027*a032);
+  a024=(a024-a033);
+  a033=arg[1][5];
+  a034=arg[1][6];
+  a033=(a033+a034);
+  a006=casadi_sq(a006);
+  a006=(a006*a002);
+  a033=(a033+a006);
+  a006=casadi_sq(a011);
+  a006=(a006*a003);
+  a033=(a033+a006);
+  a006=casadi_sq(a018);
+  a006=(a006*a003);
+  a033=(a033+a006);
+  a006=-CLIMB_R(2.);
+  a006=(a006*a011);
+  a006=(a006*a018);
+  a006=(a006*a003);
+  a016=(a006*a016);
+  a033=(a033+a016);
+  a016=(a021*a033);
+  a003=(a026*a010);
+  a016=(a016+a003);
+  a003=arg[0][4];
+  a007=(a007-a009);
+  a007=(a007+a019);
+  a019=(a003*a007);
+  a016=(a016+a019);
+  a019=(a023/a005);
+  a009=(a010/a005);
+  a018=(a009/a005);
+  a011=(a018*a030);
+  a019=(a019-a011);
+  a011=(a016*a019);
+  a002=(a026*a023);
+  a034=(a003*a010);
+  a002=(a002+a034);
+  a034=(a009*a002);
+  a011=(a011+a034);
+  a024=(a024+a011);
+  a011=(a010*a020);
+  a034=(a033*a009);
+  a011=(a011+a034);
+  a034=(a011*a020);
+  a034=(a010-a034);
+  a035=(a011/a005);
+  a036=casadi_sq(a028);
+  a037=casadi_sq(a020);
+  a037=(a000-a037);
+  a038=casadi_sq(a037);
+  a036=(a036+a038);
+  a038=arg[1][11];
+  a039=casadi_sq(a038);
+  a036=(a036+a039);
+  a039=(a020*a009);
+  a040=casadi_sq(a039);
+  a036=(a036+a040);
+  a036=CLIMB_F(sqrt)(a036);
+  a040=(a028/a036);
+  a041=(a035*a040);
+  a042=(a037/a036);
+  a043=(a034*a042);
+  a041=(a041+a043);
+  a038=(a038/a036);
+  a043=(a007*a038);
+  a041=(a041-a043);
+  a043=(a011*a009);
+  a043=(a033-a043);
+  a044=(a039/a036);
+  a045=(a043*a044);
+  a041=(a041-a045);
+  a045=(a041*a042);
+  a045=(a034-a045);
+  a046=(a041*a040);
+  a046=(a046-a035);
+  a047=(a007*a009);
+  a048=(a047/a005);
+  a049=(a048*a040);
+  a050=(a047*a020);
+  a051=(a050*a042);
+  a049=(a049-a051);
+  a051=(a004*a038);
+  a049=(a049-a051);
+  a051=(a047*a009);
+  a051=(a007-a051);
+  a052=(a051*a044);
+  a049=(a049-a052);
+  a052=(a049*a040);
+  a052=(a052-a048);
+  a053=casadi_sq(a052);
+  a054=(a049*a042);
+  a054=(a050+a054);
+  a055=casadi_sq(a054);
+  a053=(a053+a055);
+  a055=(a049*a038);
+  a055=(a004+a055);
+  a056=casadi_sq(a055);
+  a053=(a053+a056);
+  a056=(a049*a044);
+  a056=(a051+a056);
+  a057=casadi_sq(a056);
+  a053=(a053+a057);
+  a053=CLIMB_F(sqrt)(a053);
+  a057=(a052/a053);
+  a058=(a046*a057);
+  a059=(a054/a053);
+  a060=(a045*a059);
+  a058=(a058-a060);
+  a060=(a041*a038);
+  a060=(a007+a060);
+  a061=(a055/a053);
+  a062=(a060*a061);
+  a058=(a058+a062);
+  a062=(a041*a044);
+  a062=(a043+a062);
+  a063=(a056/a053);
+  a064=(a062*a063);
+  a058=(a058+a064);
+  a064=(a058*a059);
+  a064=(a045+a064);
+  a065=(a058*a057);
+  a065=(a046-a065);
+  a066=casadi_sq(a065);
+  a067=casadi_sq(a064);
+  a066=(a066+a067);
+  a067=(a058*a061);
+  a067=(a060-a067);
+  a068=casadi_sq(a067);
+  a066=(a066+a068);
+  a068=(a058*a063);
+  a068=(a062-a068);
+  a069=casadi_sq(a068);
+  a066=(a066+a069);
+  a066=CLIMB_F(sqrt)(a066);
+  a069=(a064/a066);
+  a070=(a069*a027);
+  a071=(a067/a066);
+  a072=(a021*a007);
+  a073=(a003*a004);
+  a072=(a072+a073);
+  a073=(a071*a072);
+  a070=(a070+a073);
+  a073=(a068/a066);
+  a074=(a073*a016);
+  a070=(a070+a074);
+  a070=(a070/a066);
+  a074=(a020*a023);
+  a075=(a010*a032);
+  a074=(a074-a075);
+  a075=(a033*a019);
+  a074=(a074+a075);
+  a075=(a070*a074);
+  a076=(a020*a074);
+  a077=(a011*a032);
+  a076=(a076-a077);
+  a023=(a023-a076);
+  a076=(a074/a005);
+  a077=(a035/a005);
+  a078=(a077*a030);
+  a076=(a076-a078);
+  a078=(a040*a076);
+  a079=(a032/a005);
+  a080=(a028/a005);
+  a081=(a080*a030);
+  a079=(a079+a081);
+  a081=(a079/a036);
+  a082=(a040/a036);
+  a037=(a037+a037);
+  a083=(a020+a020);
+  a084=(a083*a032);
+  a085=(a037*a084);
+  a086=(a028+a028);
+  a079=(a086*a079);
+  a085=(a085-a079);
+  a039=(a039+a039);
+  a079=(a020*a019);
+  a087=(a009*a032);
+  a079=(a079-a087);
+  a087=(a039*a079);
+  a085=(a085+a087);
+  a087=(a036+a036);
+  a085=(a085/a087);
+  a088=(a082*a085);
+  a081=(a081+a088);
+  a088=(a035*a081);
+  a078=(a078-a088);
+  a088=(a042*a023);
+  a084=(a084/a036);
+  a089=(a042/a036);
+  a090=(a089*a085);
+  a084=(a084-a090);
+  a090=(a034*a084);
+  a088=(a088+a090);
+  a078=(a078+a088);
+  a088=(a038*a010);
+  a090=(a038/a036);
+  a091=(a090*a085);
+  a092=(a007*a091);
+  a088=(a088-a092);
+  a078=(a078-a088);
+  a079=(a079/a036);
+  a088=(a044/a036);
+  a092=(a088*a085);
+  a079=(a079-a092);
+  a092=(a043*a079);
+  a074=(a009*a074);
+  a093=(a011*a019);
+  a074=(a074+a093);
+  a093=(a044*a074);
+  a092=(a092-a093);
+  a078=(a078-a092);
+  a092=(a042*a078);
+  a093=(a041*a084);
+  a092=(a092+a093);
+  a023=(a023-a092);
+  a092=(a040*a078);
+  a093=(a041*a081);
+  a092=(a092-a093);
+  a092=(a092-a076);
+  a076=(a057*a092);
+  a093=(a009*a010);
+  a094=(a007*a019);
+  a094=(a093+a094);
+  a095=(a094/a005);
+  a096=(a048/a005);
+  a097=(a096*a030);
+  a095=(a095-a097);
+  a097=(a040*a095);
+  a098=(a048*a081);
+  a097=(a097-a098);
+  a098=(a020*a094);
+  a099=(a047*a032);
+  a098=(a098-a099);
+  a099=(a042*a098);
+  a100=(a050*a084);
+  a099=(a099+a100);
+  a097=(a097-a099);
+  a099=(a004*a091);
+  a097=(a097+a099);
+  a099=(a009*a094);
+  a019=(a047*a019);
+  a099=(a099+a019);
+  a099=(a010-a099);
+  a019=(a044*a099);
+  a100=(a051*a079);
+  a019=(a019+a100);
+  a097=(a097-a019);
+  a019=(a040*a097);
+  a081=(a049*a081);
+  a019=(a019-a081);
+  a019=(a019-a095);
+  a095=(a019/a053);
+  a081=(a057/a053);
+  a052=(a052+a052);
+  a019=(a052*a019);
+  a054=(a054+a054);
+  a100=(a042*a097);
+  a101=(a049*a084);
+  a100=(a100+a101);
+  a098=(a098+a100);
+  a100=(a054*a098);
+  a019=(a019+a100);
+  a055=(a055+a055);
+  a100=(a038*a097);
+  a101=(a049*a091);
+  a100=(a100-a101);
+  a101=(a055*a100);
+  a019=(a019+a101);
+  a056=(a056+a056);
+  a101=(a044*a097);
+  a102=(a049*a079);
+  a101=(a101+a102);
+  a099=(a099+a101);
+  a101=(a056*a099);
+  a019=(a019+a101);
+  a101=(a053+a053);
+  a019=(a019/a101);
+  a102=(a081*a019);
+  a095=(a095-a102);
+  a102=(a046*a095);
+  a076=(a076+a102);
+  a102=(a059*a023);
+  a098=(a098/a053);
+  a103=(a059/a053);
+  a104=(a103*a019);
+  a098=(a098-a104);
+  a104=(a045*a098);
+  a102=(a102+a104);
+  a076=(a076-a102);
+  a102=(a038*a078);
+  a104=(a041*a091);
+  a102=(a102-a104);
+  a102=(a010+a102);
+  a104=(a061*a102);
+  a100=(a100/a053);
+  a105=(a061/a053);
+  a106=(a105*a019);
+  a100=(a100-a106);
+  a106=(a060*a100);
+  a104=(a104+a106);
+  a076=(a076+a104);
+  a104=(a044*a078);
+  a106=(a041*a079);
+  a104=(a104+a106);
+  a104=(a104-a074);
+  a074=(a063*a104);
+  a099=(a099/a053);
+  a106=(a063/a053);
+  a107=(a106*a019);
+  a099=(a099-a107);
+  a107=(a062*a099);
+  a074=(a074+a107);
+  a076=(a076+a074);
+  a074=(a059*a076);
+  a107=(a058*a098);
+  a074=(a074+a107);
+  a023=(a023+a074);
+  a074=(a023/a066);
+  a107=(a069/a066);
+  a065=(a065+a065);
+  a108=(a057*a076);
+  a095=(a058*a095);
+  a108=(a108+a095);
+  a092=(a092-a108);
+  a092=(a065*a092);
+  a064=(a064+a064);
+  a023=(a064*a023);
+  a092=(a092+a023);
+  a067=(a067+a067);
+  a023=(a061*a076);
+  a108=(a058*a100);
+  a023=(a023+a108);
+  a102=(a102-a023);
+  a023=(a067*a102);
+  a092=(a092+a023);
+  a068=(a068+a068);
+  a023=(a063*a076);
+  a108=(a058*a099);
+  a023=(a023+a108);
+  a104=(a104-a023);
+  a023=(a068*a104);
+  a092=(a092+a023);
+  a023=(a066+a066);
+  a092=(a092/a023);
+  a108=(a107*a092);
+  a074=(a074-a108);
+  a074=(a027*a074);
+  a108=(a069*a008);
+  a074=(a074+a108);
+  a102=(a102/a066);
+  a108=(a071/a066);
+  a095=(a108*a092);
+  a102=(a102-a095);
+  a102=(a072*a102);
+  a095=(a071*a025);
+  a102=(a102+a095);
+  a074=(a074+a102);
+  a104=(a104/a066);
+  a102=(a073/a066);
+  a095=(a102*a092);
+  a104=(a104-a095);
+  a104=(a016*a104);
+  a095=(a073*a002);
+  a104=(a104+a095);
+  a074=(a074+a104);
+  a074=(a074/a066);
+  a104=(a070/a066);
+  a092=(a104*a092);
+  a074=(a074-a092);
+  a092=(a011*a074);
+  a075=(a075+a092);
+  a024=(a024-a075);
+  a075=(a061*a072);
+  a092=(a059*a027);
+  a075=(a075-a092);
+  a092=(a063*a016);
+  a075=(a075+a092);
+  a092=(a058*a070);
+  a075=(a075-a092);
+  a075=(a075/a053);
+  a094=(a075*a094);
+  a100=(a072*a100);
+  a092=(a061*a025);
+  a100=(a100+a092);
+  a098=(a027*a098);
+  a092=(a059*a008);
+  a098=(a098+a092);
+  a100=(a100-a098);
+  a099=(a016*a099);
+  a098=(a063*a002);
+  a099=(a099+a098);
+  a100=(a100+a099);
+  a076=(a070*a076);
+  a099=(a058*a074);
+  a076=(a076+a099);
+  a100=(a100-a076);
+  a100=(a100/a053);
+  a076=(a075/a053);
+  a019=(a076*a019);
+  a100=(a100-a019);
+  a019=(a047*a100);
+  a094=(a094+a019);
+  a024=(a024-a094);
+  a084=(a027*a084);
+  a008=(a042*a008);
+  a084=(a084+a008);
+  a025=(a038*a025);
+  a091=(a072*a091);
+  a025=(a025-a091);
+  a084=(a084-a025);
+  a079=(a016*a079);
+  a002=(a044*a002);
+  a079=(a079+a002);
+  a084=(a084-a079);
+  a078=(a070*a078);
+  a079=(a041*a074);
+  a078=(a078+a079);
+  a084=(a084-a078);
+  a097=(a075*a097);
+  a078=(a049*a100);
+  a097=(a097+a078);
+  a084=(a084-a097);
+  a084=(a084/a036);
+  a097=(a042*a027);
+  a078=(a038*a072);
+  a097=(a097-a078);
+  a078=(a044*a016);
+  a097=(a097-a078);
+  a078=(a041*a070);
+  a097=(a097-a078);
+  a078=(a049*a075);
+  a097=(a097-a078);
+  a097=(a097/a036);
+  a078=(a097/a036);
+  a085=(a078*a085);
+  a084=(a084-a085);
+  a084=(a020*a084);
+  a032=(a097*a032);
+  a084=(a084-a032);
+  a024=(a024-a084);
+  a024=(a024/a005);
+  a084=(a020*a027);
+  a032=(a009*a016);
+  a084=(a084+a032);
+  a032=(a011*a070);
+  a084=(a084-a032);
+  a032=(a047*a075);
+  a084=(a084-a032);
+  a032=(a020*a097);
+  a084=(a084-a032);
+  a084=(a084/a005);
+  a084=(a084/a005);
+  a030=(a084*a030);
+  a024=(a024-a030);
+  if (res[0]!=0) res[0][17]=a024;
+  if (res[0]!=0) res[0][18]=a100;
+  if (res[0]!=0) res[0][19]=a074;
+  if (res[0]!=0) res[0][20]=a001;
+  if (res[0]!=0) res[0][21]=a001;
+  if (res[0]!=0) res[0][22]=a001;
+  if (res[0]!=0) res[0][23]=a001;
+  a074=(a020*a004);
+  a074=(a074+a093);
+  a093=(a069*a004);
+  a100=(a073*a010);
+  a093=(a093+a100);
+  a093=(a093/a066);
+  a100=(a011*a093);
+  a074=(a074-a100);
+  a100=(a063*a010);
+  a024=(a059*a004);
+  a100=(a100-a024);
+  a024=(a058*a093);
+  a100=(a100-a024);
+  a100=(a100/a053);
+  a024=(a047*a100);
+  a074=(a074-a024);
+  a024=(a042*a004);
+  a030=(a044*a010);
+  a024=(a024-a030);
+  a030=(a041*a093);
+  a024=(a024-a030);
+  a030=(a049*a100);
+  a024=(a024-a030);
+  a024=(a024/a036);
+  a024=(a020*a024);
+  a074=(a074-a024);
+  a074=(a074/a005);
+  if (res[0]!=0) res[0][24]=a074;
+  if (res[0]!=0) res[0][25]=a100;
+  if (res[0]!=0) res[0][26]=a093;
+  if (res[0]!=0) res[0][27]=a001;
+  if (res[0]!=0) res[0][28]=a001;
+  if (res[0]!=0) res[0][29]=a001;
+  if (res[0]!=0) res[0][30]=a001;
+  a093=(a009*a007);
+  a100=(a071*a004);
+  a074=(a073*a007);
+  a100=(a100+a074);
+  a100=(a100/a066);
+  a074=(a011*a100);
+  a093=(a093-a074);
+  a074=(a061*a004);
+  a024=(a063*a007);
+  a074=(a074+a024);
+  a024=(a058*a100);
+  a074=(a074-a024);
+  a074=(a074/a053);
+  a024=(a047*a074);
+  a093=(a093-a024);
+  a024=(a038*a004);
+  a030=(a044*a007);
+  a024=(a024+a030);
+  a030=(a041*a100);
+  a024=(a024+a030);
+  a030=(a049*a074);
+  a024=(a024+a030);
+  a024=(a024/a036);
+  a024=(a020*a024);
+  a093=(a093+a024);
+  a093=(a093/a005);
+  if (res[0]!=0) res[0][31]=a093;
+  if (res[0]!=0) res[0][32]=a074;
+  if (res[0]!=0) res[0][33]=a100;
+  if (res[0]!=0) res[0][34]=a001;
+  if (res[0]!=0) res[0][35]=a001;
+  if (res[0]!=0) res[0][36]=a001;
+  if (res[0]!=0) res[0][37]=a001;
+  a100=(a020*a010);
+  a074=(a009*a033);
+  a100=(a100+a074);
+  a074=(a069*a010);
+  a093=(a071*a007);
+  a074=(a074+a093);
+  a093=(a073*a033);
+  a074=(a074+a093);
+  a074=(a074/a066);
+  a093=(a011*a074);
+  a100=(a100-a093);
+  a093=(a061*a007);
+  a024=(a059*a010);
+  a093=(a093-a024);
+  a024=(a063*a033);
+  a093=(a093+a024);
+  a024=(a058*a074);
+  a093=(a093-a024);
+  a093=(a093/a053);
+  a024=(a047*a093);
+  a100=(a100-a024);
+  a024=(a042*a010);
+  a030=(a038*a007);
+  a024=(a024-a030);
+  a030=(a044*a033);
+  a024=(a024-a030);
+  a030=(a041*a074);
+  a024=(a024-a030);
+  a030=(a049*a093);
+  a024=(a024-a030);
+  a024=(a024/a036);
+  a024=(a020*a024);
+  a100=(a100-a024);
+  a100=(a100/a005);
+  if (res[0]!=0) res[0][38]=a100;
+  if (res[0]!=0) res[0][39]=a093;
+  if (res[0]!=0) res[0][40]=a074;
+  if (res[0]!=0) res[0][41]=a001;
+  if (res[0]!=0) res[0][42]=a001;
+  if (res[0]!=0) res[0][43]=a001;
+  if (res[0]!=0) res[0][44]=a001;
+  a014=CLIMB_F(cos)(a014);
+  a013=(a013*a014);
+  a022=(a022*a013);
+  a022=(a012*a022);
+  a014=(a021*a022);
+  a001=(a020*a014);
+  a029=(a029*a022);
+  a029=(a029/a031);
+  a028=(a028*a029);
+  a031=(a027*a028);
+  a001=(a001-a031);
+  a031=(a022/a005);
+  a018=(a018*a029);
+  a031=(a031-a018);
+  a018=(a016*a031);
+  a026=(a026*a022);
+  a015=(a015*a013);
+  a006=(a006*a015);
+  a015=(a021*a006);
+  a026=(a026-a015);
+  a017=(a017*a013);
+  a012=(a012*a017);
+  a003=(a003*a012);
+  a026=(a026-a003);
+  a003=(a009*a026);
+  a018=(a018+a003);
+  a001=(a001+a018);
+  a018=(a020*a022);
+  a010=(a010*a028);
+  a018=(a018-a010);
+  a033=(a033*a031);
+  a010=(a009*a006);
+  a033=(a033-a010);
+  a018=(a018+a033);
+  a033=(a070*a018);
+  a010=(a020*a018);
+  a003=(a011*a028);
+  a010=(a010-a003);
+  a022=(a022-a010);
+  a010=(a018/a005);
+  a077=(a077*a029);
+  a010=(a010-a077);
+  a077=(a040*a010);
+  a003=(a028/a005);
+  a080=(a080*a029);
+  a003=(a003+a080);
+  a080=(a003/a036);
+  a083=(a083*a028);
+  a037=(a037*a083);
+  a086=(a086*a003);
+  a037=(a037-a086);
+  a086=(a020*a031);
+  a003=(a009*a028);
+  a086=(a086-a003);
+  a039=(a039*a086);
+  a037=(a037+a039);
+  a037=(a037/a087);
+  a082=(a082*a037);
+  a080=(a080+a082);
+  a035=(a035*a080);
+  a077=(a077-a035);
+  a035=(a042*a022);
+  a083=(a083/a036);
+  a089=(a089*a037);
+  a083=(a083-a089);
+  a034=(a034*a083);
+  a035=(a035+a034);
+  a077=(a077+a035);
+  a035=(a038*a012);
+  a090=(a090*a037);
+  a034=(a007*a090);
+  a035=(a035+a034);
+  a077=(a077+a035);
+  a086=(a086/a036);
+  a088=(a088*a037);
+  a086=(a086-a088);
+  a043=(a043*a086);
+  a018=(a009*a018);
+  a088=(a011*a031);
+  a018=(a018+a088);
+  a006=(a006+a018);
+  a018=(a044*a006);
+  a043=(a043-a018);
+  a077=(a077-a043);
+  a043=(a042*a077);
+  a018=(a041*a083);
+  a043=(a043+a018);
+  a022=(a022-a043);
+  a043=(a040*a077);
+  a018=(a041*a080);
+  a043=(a043-a018);
+  a043=(a043-a010);
+  a010=(a057*a043);
+  a007=(a007*a031);
+  a018=(a009*a012);
+  a007=(a007-a018);
+  a018=(a007/a005);
+  a096=(a096*a029);
+  a018=(a018-a096);
+  a096=(a040*a018);
+  a048=(a048*a080);
+  a096=(a096-a048);
+  a048=(a020*a007);
+  a088=(a047*a028);
+  a048=(a048-a088);
+  a088=(a042*a048);
+  a050=(a050*a083);
+  a088=(a088+a050);
+  a096=(a096-a088);
+  a004=(a004*a090);
+  a096=(a096+a004);
+  a051=(a051*a086);
+  a009=(a009*a007);
+  a031=(a047*a031);
+  a009=(a009+a031);
+  a009=(a012+a009);
+  a031=(a044*a009);
+  a051=(a051-a031);
+  a096=(a096-a051);
+  a040=(a040*a096);
+  a080=(a049*a080);
+  a040=(a040-a080);
+  a040=(a040-a018);
+  a018=(a040/a053);
+  a052=(a052*a040);
+  a040=(a042*a096);
+  a080=(a049*a083);
+  a040=(a040+a080);
+  a048=(a048+a040);
+  a054=(a054*a048);
+  a052=(a052+a054);
+  a054=(a038*a096);
+  a040=(a049*a090);
+  a054=(a054-a040);
+  a055=(a055*a054);
+  a052=(a052+a055);
+  a055=(a044*a096);
+  a040=(a049*a086);
+  a055=(a055+a040);
+  a055=(a055-a009);
+  a056=(a056*a055);
+  a052=(a052+a056);
+  a052=(a052/a101);
+  a081=(a081*a052);
+  a018=(a018-a081);
+  a046=(a046*a018);
+  a010=(a010+a046);
+  a046=(a059*a022);
+  a048=(a048/a053);
+  a103=(a103*a052);
+  a048=(a048-a103);
+  a045=(a045*a048);
+  a046=(a046+a045);
+  a010=(a010-a046);
+  a046=(a038*a077);
+  a045=(a041*a090);
+  a046=(a046-a045);
+  a046=(a046-a012);
+  a045=(a061*a046);
+  a054=(a054/a053);
+  a105=(a105*a052);
+  a054=(a054-a105);
+  a060=(a060*a054);
+  a045=(a045+a060);
+  a010=(a010+a045);
+  a045=(a044*a077);
+  a060=(a041*a086);
+  a045=(a045+a060);
+  a045=(a045-a006);
+  a006=(a063*a045);
+  a055=(a055/a053);
+  a106=(a106*a052);
+  a055=(a055-a106);
+  a062=(a062*a055);
+  a006=(a006+a062);
+  a010=(a010+a006);
+  a006=(a059*a010);
+  a062=(a058*a048);
+  a006=(a006+a062);
+  a022=(a022+a006);
+  a006=(a022/a066);
+  a057=(a057*a010);
+  a018=(a058*a018);
+  a057=(a057+a018);
+  a043=(a043-a057);
+  a065=(a065*a043);
+  a064=(a064*a022);
+  a065=(a065+a064);
+  a064=(a061*a010);
+  a022=(a058*a054);
+  a064=(a064+a022);
+  a046=(a046-a064);
+  a067=(a067*a046);
+  a065=(a065+a067);
+  a067=(a063*a010);
+  a064=(a058*a055);
+  a067=(a067+a064);
+  a045=(a045-a067);
+  a068=(a068*a045);
+  a065=(a065+a068);
+  a065=(a065/a023);
+  a107=(a107*a065);
+  a006=(a006-a107);
+  a006=(a027*a006);
+  a069=(a069*a014);
+  a006=(a006+a069);
+  a046=(a046/a066);
+  a108=(a108*a065);
+  a046=(a046-a108);
+  a046=(a072*a046);
+  a021=(a021*a012);
+  a071=(a071*a021);
+  a046=(a046-a071);
+  a006=(a006+a046);
+  a045=(a045/a066);
+  a102=(a102*a065);
+  a045=(a045-a102);
+  a045=(a016*a045);
+  a073=(a073*a026);
+  a045=(a045+a073);
+  a006=(a006+a045);
+  a006=(a006/a066);
+  a104=(a104*a065);
+  a006=(a006-a104);
+  a011=(a011*a006);
+  a033=(a033+a011);
+  a001=(a001-a033);
+  a007=(a075*a007);
+  a054=(a072*a054);
+  a061=(a061*a021);
+  a054=(a054-a061);
+  a048=(a027*a048);
+  a059=(a059*a014);
+  a048=(a048+a059);
+  a054=(a054-a048);
+  a055=(a016*a055);
+  a063=(a063*a026);
+  a055=(a055+a063);
+  a054=(a054+a055);
+  a010=(a070*a010);
+  a058=(a058*a006);
+  a010=(a010+a058);
+  a054=(a054-a010);
+  a054=(a054/a053);
+  a076=(a076*a052);
+  a054=(a054-a076);
+  a047=(a047*a054);
+  a007=(a007+a047);
+  a001=(a001-a007);
+  a027=(a027*a083);
+  a042=(a042*a014);
+  a027=(a027+a042);
+  a072=(a072*a090);
+  a038=(a038*a021);
+  a072=(a072+a038);
+  a027=(a027+a072);
+  a016=(a016*a086);
+  a044=(a044*a026);
+  a016=(a016+a044);
+  a027=(a027-a016);
+  a070=(a070*a077);
+  a041=(a041*a006);
+  a070=(a070+a041);
+  a027=(a027-a070);
+  a075=(a075*a096);
+  a049=(a049*a054);
+  a075=(a075+a049);
+  a027=(a027-a075);
+  a027=(a027/a036);
+  a078=(a078*a037);
+  a027=(a027-a078);
+  a020=(a020*a027);
+  a097=(a097*a028);
+  a020=(a020-a097);
+  a001=(a001-a020);
+  a001=(a001/a005);
+  a084=(a084*a029);
+  a001=(a001-a084);
+  if (res[0]!=0) res[0][45]=a001;
+  if (res[0]!=0) res[0][46]=a054;
+  if (res[0]!=0) res[0][47]=a006;
+  if (res[0]!=0) res[0][48]=a000;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f63(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_release_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_release_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_release_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_release_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_release_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_release_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_release_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_stance_slip_neg_begins_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[0][2];
+  a02=CLIMB_F(cos)(a01);
+  a03=arg[1][2];
+  a04=arg[1][1];
+  a05=(a03*a04);
+  a06=arg[0][5];
+  a07=casadi_sq(a06);
+  a08=(a05*a07);
+  a09=arg[1][3];
+  a10=arg[1][8];
+  a11=(a09*a10);
+  a12=arg[1][0];
+  a11=(a11*a12);
+  a01=CLIMB_F(sin)(a01);
+  a13=(a11*a01);
+  a14=arg[1][10];
+  a15=arg[1][6];
+  a16=(a14*a15);
+  a17=arg[1][9];
+  a18=casadi_sq(a17);
+  a16=(a16*a18);
+  a19=arg[0][6];
+  a20=CLIMB_F(sin)(a19);
+  a21=(a16*a20);
+  a13=(a13-a21);
+  a21=arg[1][4];
+  a22=(a21*a10);
+  a22=(a22*a04);
+  a23=(a14*a20);
+  a24=CLIMB_F(cos)(a23);
+  a25=(a01*a24);
+  a23=CLIMB_F(sin)(a23);
+  a26=(a02*a23);
+  a25=(a25+a26);
+  a26=(a22*a25);
+  a13=(a13-a26);
+  a10=(a10*a03);
+  a10=(a10*a04);
+  a26=(a10*a01);
+  a13=(a13+a26);
+  a26=casadi_sq(a21);
+  a27=(a14*a26);
+  a27=(a27*a04);
+  a27=(a27*a18);
+  a28=(a27*a20);
+  a13=(a13-a28);
+  a28=(a14*a21);
+  a29=(a28*a03);
+  a29=(a29*a04);
+  a29=(a29*a18);
+  a30=(a29*a20);
+  a31=(a30*a24);
+  a13=(a13+a31);
+  a31=casadi_sq(a14);
+  a31=(a31*a21);
+  a32=(a31*a03);
+  a32=(a32*a04);
+  a32=(a32*a18);
+  a33=(a32*a23);
+  a19=CLIMB_F(cos)(a19);
+  a34=casadi_sq(a19);
+  a35=(a33*a34);
+  a13=(a13+a35);
+  a35=CLIMB_R(2.);
+  a35=(a35*a14);
+  a35=(a35*a21);
+  a36=(a35*a03);
+  a36=(a36*a04);
+  a36=(a36*a17);
+  a37=(a36*a06);
+  a38=(a37*a23);
+  a39=(a38*a19);
+  a13=(a13+a39);
+  a39=arg[1][5];
+  a39=(a39+a15);
+  a15=casadi_sq(a09);
+  a15=(a15*a12);
+  a39=(a39+a15);
+  a26=(a26*a04);
+  a39=(a39+a26);
+  a26=casadi_sq(a03);
+  a26=(a26*a04);
+  a39=(a39+a26);
+  a26=-CLIMB_R(2.);
+  a15=(a26*a21);
+  a15=(a15*a03);
+  a15=(a15*a04);
+  a03=(a15*a24);
+  a39=(a39+a03);
+  a13=(a13/a39);
+  a03=arg[1][11];
+  a40=(a13/a03);
+  a41=(a05*a40);
+  a09=(a09*a12);
+  a12=(a09*a40);
+  a41=(a41+a12);
+  a41=(a08-a41);
+  a12=(a09*a07);
+  a41=(a41+a12);
+  a42=(a09*a02);
+  a43=(a21*a04);
+  a44=(a02*a24);
+  a45=(a01*a23);
+  a44=(a44-a45);
+  a45=(a43*a44);
+  a42=(a42-a45);
+  a45=(a05*a02);
+  a42=(a42+a45);
+  a45=(a09*a01);
+  a46=(a43*a25);
+  a47=(a45-a46);
+  a48=(a05*a01);
+  a47=(a47+a48);
+  a47=(a47/a03);
+  a42=(a42-a47);
+  a47=(a42/a39);
+  a10=(a10*a47);
+  a41=(a41+a10);
+  a11=(a11*a47);
+  a41=(a41+a11);
+  a41=(a02*a41);
+  a28=(a28*a04);
+  a28=(a28*a18);
+  a11=(a28*a20);
+  a10=(a11/a03);
+  a40=(a43*a40);
+  a10=(a10+a40);
+  a35=(a35*a04);
+  a35=(a35*a17);
+  a40=(a35*a06);
+  a49=(a40*a19);
+  a10=(a10-a49);
+  a31=(a31*a04);
+  a31=(a31*a18);
+  a18=(a31*a34);
+  a10=(a10-a18);
+  a07=(a43*a07);
+  a10=(a10-a07);
+  a22=(a22*a47);
+  a10=(a10-a22);
+  a10=(a44*a10);
+  a26=(a26*a14);
+  a26=(a26*a21);
+  a26=(a26*a04);
+  a26=(a26*a17);
+  a17=(a26*a06);
+  a04=(a17*a19);
+  a04=(a04/a03);
+  a18=(a18/a03);
+  a04=(a04-a18);
+  a07=(a07/a03);
+  a04=(a04-a07);
+  a04=(a04-a11);
+  a11=(a43*a13);
+  a04=(a04-a11);
+  a04=(a25*a04);
+  a10=(a10-a04);
+  a41=(a41+a10);
+  a08=(a08/a03);
+  a12=(a12/a03);
+  a08=(a08+a12);
+  a12=(a05*a13);
+  a08=(a08+a12);
+  a12=(a09*a13);
+  a08=(a08+a12);
+  a01=(a01*a08);
+  a41=(a41-a01);
+  if (res[0]!=0) res[0][2]=a41;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  a00=(a44/a03);
+  a41=(a19*a00);
+  a26=(a26*a41);
+  a41=(a25*a19);
+  a35=(a35*a41);
+  a26=(a26-a35);
+  a06=(a06+a06);
+  a02=(a02/a03);
+  a05=(a05*a02);
+  a43=(a43*a00);
+  a05=(a05-a43);
+  a09=(a09*a02);
+  a05=(a05+a09);
+  a05=(a05+a48);
+  a05=(a05+a45);
+  a05=(a05-a46);
+  a06=(a06*a05);
+  a26=(a26+a06);
+  a06=(a19*a47);
+  a05=(a23*a06);
+  a36=(a36*a05);
+  a26=(a26+a36);
+  if (res[0]!=0) res[0][5]=a26;
+  a03=(a25/a03);
+  a03=(a28*a03);
+  a28=(a28*a44);
+  a03=(a03-a28);
+  a28=(a24*a47);
+  a29=(a29*a28);
+  a03=(a03+a29);
+  a27=(a27*a47);
+  a03=(a03-a27);
+  a16=(a16*a47);
+  a03=(a03-a16);
+  a37=(a37*a06);
+  a34=(a34*a47);
+  a32=(a32*a34);
+  a37=(a37+a32);
+  a24=(a24*a37);
+  a30=(a30*a47);
+  a13=(a13/a39);
+  a13=(a13*a42);
+  a15=(a15*a13);
+  a30=(a30-a15);
+  a23=(a23*a30);
+  a24=(a24-a23);
+  a24=(a24+a10);
+  a14=(a14*a24);
+  a03=(a03+a14);
+  a03=(a19*a03);
+  a17=(a17*a00);
+  a40=(a40*a25);
+  a17=(a17-a40);
+  a38=(a38*a47);
+  a17=(a17+a38);
+  a19=(a19+a19);
+  a33=(a33*a47);
+  a00=(a31*a00);
+  a31=(a31*a25);
+  a00=(a00+a31);
+  a33=(a33-a00);
+  a19=(a19*a33);
+  a17=(a17+a19);
+  a20=(a20*a17);
+  a03=(a03-a20);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f64(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_neg_begins:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f65(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_neg_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_neg_begins_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a0;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a0;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a0;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a1;
+  if (res[0]!=0) res[0][36]=a1;
+  if (res[0]!=0) res[0][37]=a1;
+  if (res[0]!=0) res[0][38]=a1;
+  if (res[0]!=0) res[0][39]=a1;
+  if (res[0]!=0) res[0][40]=a0;
+  if (res[0]!=0) res[0][41]=a1;
+  if (res[0]!=0) res[0][42]=a1;
+  if (res[0]!=0) res[0][43]=a1;
+  if (res[0]!=0) res[0][44]=a1;
+  if (res[0]!=0) res[0][45]=a1;
+  if (res[0]!=0) res[0][46]=a1;
+  if (res[0]!=0) res[0][47]=a1;
+  if (res[0]!=0) res[0][48]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f66(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_stance_slip_neg_reverses_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  a1=CLIMB_R(1.);
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f67(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_neg_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_neg_reverses:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f68(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_neg_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_neg_reverses_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a0;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a0;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a0;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a1;
+  if (res[0]!=0) res[0][36]=a1;
+  if (res[0]!=0) res[0][37]=a1;
+  if (res[0]!=0) res[0][38]=a1;
+  if (res[0]!=0) res[0][39]=a1;
+  if (res[0]!=0) res[0][40]=a0;
+  if (res[0]!=0) res[0][41]=a1;
+  if (res[0]!=0) res[0][42]=a1;
+  if (res[0]!=0) res[0][43]=a1;
+  if (res[0]!=0) res[0][44]=a1;
+  if (res[0]!=0) res[0][45]=a1;
+  if (res[0]!=0) res[0][46]=a1;
+  if (res[0]!=0) res[0][47]=a1;
+  if (res[0]!=0) res[0][48]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f69(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_neg_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_stance_slip_neg_sticks_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  a1=CLIMB_R(1.);
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f70(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_neg_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_neg_sticks:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f71(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_sticks_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_sticks_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_sticks_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_sticks_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_sticks_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_sticks_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_neg_sticks_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_sticks_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_sticks_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_sticks_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_sticks_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_neg_sticks_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a0;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a0;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a0;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a1;
+  if (res[0]!=0) res[0][36]=a1;
+  if (res[0]!=0) res[0][37]=a1;
+  if (res[0]!=0) res[0][38]=a1;
+  if (res[0]!=0) res[0][39]=a1;
+  if (res[0]!=0) res[0][40]=a0;
+  if (res[0]!=0) res[0][41]=a1;
+  if (res[0]!=0) res[0][42]=a1;
+  if (res[0]!=0) res[0][43]=a1;
+  if (res[0]!=0) res[0][44]=a1;
+  if (res[0]!=0) res[0][45]=a1;
+  if (res[0]!=0) res[0][46]=a1;
+  if (res[0]!=0) res[0][47]=a1;
+  if (res[0]!=0) res[0][48]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f72(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_neg_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  a1=CLIMB_R(1.);
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f73(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_stance_slip_pos_begins_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[0][2];
+  a02=CLIMB_F(cos)(a01);
+  a03=arg[1][2];
+  a04=arg[1][1];
+  a05=(a03*a04);
+  a06=arg[1][3];
+  a07=arg[1][8];
+  a08=(a06*a07);
+  a09=arg[1][0];
+  a08=(a08*a09);
+  a01=CLIMB_F(sin)(a01);
+  a10=(a08*a01);
+  a11=arg[1][10];
+  a12=arg[1][6];
+  a13=(a11*a12);
+  a14=arg[1][9];
+  a15=casadi_sq(a14);
+  a13=(a13*a15);
+  a16=arg[0][6];
+  a17=CLIMB_F(sin)(a16);
+  a18=(a13*a17);
+  a10=(a10-a18);
+  a18=arg[1][4];
+  a19=(a18*a07);
+  a19=(a19*a04);
+  a20=(a11*a17);
+  a21=CLIMB_F(cos)(a20);
+  a22=(a01*a21);
+  a20=CLIMB_F(sin)(a20);
+  a23=(a02*a20);
+  a22=(a22+a23);
+  a23=(a19*a22);
+  a10=(a10-a23);
+  a07=(a07*a03);
+  a07=(a07*a04);
+  a23=(a07*a01);
+  a10=(a10+a23);
+  a23=casadi_sq(a18);
+  a24=(a11*a23);
+  a24=(a24*a04);
+  a24=(a24*a15);
+  a25=(a24*a17);
+  a10=(a10-a25);
+  a25=(a11*a18);
+  a26=(a25*a03);
+  a26=(a26*a04);
+  a26=(a26*a15);
+  a27=(a26*a17);
+  a28=(a27*a21);
+  a10=(a10+a28);
+  a28=casadi_sq(a11);
+  a28=(a28*a18);
+  a29=(a28*a03);
+  a29=(a29*a04);
+  a29=(a29*a15);
+  a30=(a29*a20);
+  a16=CLIMB_F(cos)(a16);
+  a31=casadi_sq(a16);
+  a32=(a30*a31);
+  a10=(a10+a32);
+  a32=CLIMB_R(2.);
+  a32=(a32*a11);
+  a32=(a32*a18);
+  a33=(a32*a03);
+  a33=(a33*a04);
+  a33=(a33*a14);
+  a34=arg[0][5];
+  a35=(a33*a34);
+  a36=(a35*a20);
+  a37=(a36*a16);
+  a10=(a10+a37);
+  a37=arg[1][5];
+  a37=(a37+a12);
+  a12=casadi_sq(a06);
+  a12=(a12*a09);
+  a37=(a37+a12);
+  a23=(a23*a04);
+  a37=(a37+a23);
+  a23=casadi_sq(a03);
+  a23=(a23*a04);
+  a37=(a37+a23);
+  a23=-CLIMB_R(2.);
+  a12=(a23*a18);
+  a12=(a12*a03);
+  a12=(a12*a04);
+  a03=(a12*a21);
+  a37=(a37+a03);
+  a10=(a10/a37);
+  a03=arg[1][11];
+  a38=(a10/a03);
+  a39=(a05*a38);
+  a06=(a06*a09);
+  a09=(a06*a38);
+  a39=(a39+a09);
+  a09=casadi_sq(a34);
+  a40=(a05*a09);
+  a39=(a39+a40);
+  a41=(a06*a09);
+  a39=(a39+a41);
+  a42=(a06*a01);
+  a43=(a18*a04);
+  a44=(a43*a22);
+  a45=(a42-a44);
+  a46=(a05*a01);
+  a45=(a45+a46);
+  a45=(a45/a03);
+  a47=(a06*a02);
+  a48=(a02*a21);
+  a49=(a01*a20);
+  a48=(a48-a49);
+  a49=(a43*a48);
+  a47=(a47-a49);
+  a49=(a05*a02);
+  a47=(a47+a49);
+  a45=(a45+a47);
+  a47=(a45/a37);
+  a07=(a07*a47);
+  a39=(a39+a07);
+  a08=(a08*a47);
+  a39=(a39+a08);
+  a39=(a02*a39);
+  a25=(a25*a04);
+  a25=(a25*a15);
+  a08=(a25*a17);
+  a07=(a08/a03);
+  a38=(a43*a38);
+  a07=(a07+a38);
+  a32=(a32*a04);
+  a32=(a32*a14);
+  a38=(a32*a34);
+  a49=(a38*a16);
+  a07=(a07+a49);
+  a28=(a28*a04);
+  a28=(a28*a15);
+  a15=(a28*a31);
+  a07=(a07+a15);
+  a09=(a43*a09);
+  a07=(a07+a09);
+  a19=(a19*a47);
+  a07=(a07+a19);
+  a07=(a48*a07);
+  a15=(a15/a03);
+  a23=(a23*a11);
+  a23=(a23*a18);
+  a23=(a23*a04);
+  a23=(a23*a14);
+  a14=(a23*a34);
+  a04=(a14*a16);
+  a04=(a04/a03);
+  a15=(a15-a04);
+  a09=(a09/a03);
+  a15=(a15+a09);
+  a15=(a15-a08);
+  a08=(a43*a10);
+  a15=(a15-a08);
+  a15=(a22*a15);
+  a07=(a07+a15);
+  a39=(a39-a07);
+  a15=(a05*a10);
+  a40=(a40/a03);
+  a41=(a41/a03);
+  a40=(a40+a41);
+  a15=(a15-a40);
+  a40=(a06*a10);
+  a15=(a15+a40);
+  a01=(a01*a15);
+  a39=(a39-a01);
+  if (res[0]!=0) res[0][2]=a39;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  a34=(a34+a34);
+  a00=(a48/a03);
+  a43=(a43*a00);
+  a02=(a02/a03);
+  a05=(a05*a02);
+  a43=(a43-a05);
+  a06=(a06*a02);
+  a43=(a43-a06);
+  a43=(a43+a46);
+  a43=(a43+a42);
+  a43=(a43-a44);
+  a34=(a34*a43);
+  a43=(a16*a00);
+  a23=(a23*a43);
+  a43=(a22*a16);
+  a32=(a32*a43);
+  a23=(a23+a32);
+  a34=(a34-a23);
+  a23=(a16*a47);
+  a32=(a20*a23);
+  a33=(a33*a32);
+  a34=(a34+a33);
+  if (res[0]!=0) res[0][5]=a34;
+  a34=(a21*a47);
+  a26=(a26*a34);
+  a03=(a22/a03);
+  a03=(a25*a03);
+  a25=(a25*a48);
+  a03=(a03+a25);
+  a26=(a26-a03);
+  a24=(a24*a47);
+  a26=(a26-a24);
+  a13=(a13*a47);
+  a26=(a26-a13);
+  a35=(a35*a23);
+  a31=(a31*a47);
+  a29=(a29*a31);
+  a35=(a35+a29);
+  a21=(a21*a35);
+  a27=(a27*a47);
+  a10=(a10/a37);
+  a10=(a10*a45);
+  a12=(a12*a10);
+  a27=(a27-a12);
+  a20=(a20*a27);
+  a21=(a21-a20);
+  a21=(a21-a07);
+  a11=(a11*a21);
+  a26=(a26+a11);
+  a26=(a16*a26);
+  a36=(a36*a47);
+  a14=(a14*a00);
+  a38=(a38*a22);
+  a14=(a14+a38);
+  a36=(a36-a14);
+  a16=(a16+a16);
+  a00=(a28*a00);
+  a28=(a28*a22);
+  a00=(a00-a28);
+  a30=(a30*a47);
+  a00=(a00+a30);
+  a16=(a16*a00);
+  a36=(a36+a16);
+  a17=(a17*a36);
+  a26=(a26-a17);
+  if (res[0]!=0) res[0][6]=a26;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f74(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_pos_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_pos_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_pos_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_pos_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_pos_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_pos_begins:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f75(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_pos_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_pos_begins_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a0;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a0;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a0;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a1;
+  if (res[0]!=0) res[0][36]=a1;
+  if (res[0]!=0) res[0][37]=a1;
+  if (res[0]!=0) res[0][38]=a1;
+  if (res[0]!=0) res[0][39]=a1;
+  if (res[0]!=0) res[0][40]=a0;
+  if (res[0]!=0) res[0][41]=a1;
+  if (res[0]!=0) res[0][42]=a1;
+  if (res[0]!=0) res[0][43]=a1;
+  if (res[0]!=0) res[0][44]=a1;
+  if (res[0]!=0) res[0][45]=a1;
+  if (res[0]!=0) res[0][46]=a1;
+  if (res[0]!=0) res[0][47]=a1;
+  if (res[0]!=0) res[0][48]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f76(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_pos_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_stance_slip_pos_reverses_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  a1=CLIMB_R(1.);
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f77(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_pos_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_pos_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_pos_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_pos_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_pos_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_pos_reverses:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f78(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_pos_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_pos_reverses_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a0;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a0;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a0;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a1;
+  if (res[0]!=0) res[0][36]=a1;
+  if (res[0]!=0) res[0][37]=a1;
+  if (res[0]!=0) res[0][38]=a1;
+  if (res[0]!=0) res[0][39]=a1;
+  if (res[0]!=0) res[0][40]=a0;
+  if (res[0]!=0) res[0][41]=a1;
+  if (res[0]!=0) res[0][42]=a1;
+  if (res[0]!=0) res[0][43]=a1;
+  if (res[0]!=0) res[0][44]=a1;
+  if (res[0]!=0) res[0][45]=a1;
+  if (res[0]!=0) res[0][46]=a1;
+  if (res[0]!=0) res[0][47]=a1;
+  if (res[0]!=0) res[0][48]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f79(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_pos_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_stance_slip_pos_sticks_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  a1=CLIMB_R(1.);
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f80(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_pos_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_pos_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_pos_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_pos_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_pos_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_pos_sticks:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f81(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_sticks_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_sticks_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_sticks_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_sticks_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_sticks_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_sticks_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_pos_sticks_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_sticks_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_sticks_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_sticks_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_sticks_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_pos_sticks_jac:(x[7],p[12])->(dR_dx[7x7]) */
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a0;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a0;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a0;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a1;
+  if (res[0]!=0) res[0][36]=a1;
+  if (res[0]!=0) res[0][37]=a1;
+  if (res[0]!=0) res[0][38]=a1;
+  if (res[0]!=0) res[0][39]=a1;
+  if (res[0]!=0) res[0][40]=a0;
+  if (res[0]!=0) res[0][41]=a1;
+  if (res[0]!=0) res[0][42]=a1;
+  if (res[0]!=0) res[0][43]=a1;
+  if (res[0]!=0) res[0][44]=a1;
+  if (res[0]!=0) res[0][45]=a1;
+  if (res[0]!=0) res[0][46]=a1;
+  if (res[0]!=0) res[0][47]=a1;
+  if (res[0]!=0) res[0][48]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f82(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_pos_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  a1=CLIMB_R(1.);
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f83(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_section_release_to:(s[3],p[12])->(x[7],dx_ds[7x3]) */
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5038,7 +23132,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f84(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_alloc_mem(void) {
@@ -5096,7 +23190,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_section_release_to_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s15;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -5105,7 +23199,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_to_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_to_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s12;
+    case 1: return casadi_s16;
     default: return 0;
   }
 }
@@ -5126,8 +23220,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_e_section_release_from:(x[7],p[11])->(s[3],ds_dx[3x7]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_from:(x[7],p[12])->(s[3],ds_dx[3x7]) */
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5165,7 +23259,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f85(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_alloc_mem(void) {
@@ -5231,8 +23325,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_from_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
-    case 1: return casadi_s13;
+    case 0: return casadi_s15;
+    case 1: return casadi_s17;
     default: return 0;
   }
 }
@@ -5253,8 +23347,285 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_e_section_phase_to:(s[2],p[11])->(x[7],dx_ds[7x2]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_sliding_to:(s[4],p[12])->(x[7],dx_ds[7x4]) */
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1][7];
+  a0=(-a0);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0][0];
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  a1=arg[0][2];
+  if (res[0]!=0) res[0][4]=a1;
+  a1=arg[0][1];
+  if (res[0]!=0) res[0][5]=a1;
+  a1=arg[0][3];
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[1]!=0) res[1][0]=a0;
+  if (res[1]!=0) res[1][1]=a0;
+  a1=CLIMB_R(1.);
+  if (res[1]!=0) res[1][2]=a1;
+  if (res[1]!=0) res[1][3]=a0;
+  if (res[1]!=0) res[1][4]=a0;
+  if (res[1]!=0) res[1][5]=a0;
+  if (res[1]!=0) res[1][6]=a0;
+  if (res[1]!=0) res[1][7]=a0;
+  if (res[1]!=0) res[1][8]=a0;
+  if (res[1]!=0) res[1][9]=a0;
+  if (res[1]!=0) res[1][10]=a0;
+  if (res[1]!=0) res[1][11]=a0;
+  if (res[1]!=0) res[1][12]=a1;
+  if (res[1]!=0) res[1][13]=a0;
+  if (res[1]!=0) res[1][14]=a0;
+  if (res[1]!=0) res[1][15]=a0;
+  if (res[1]!=0) res[1][16]=a0;
+  if (res[1]!=0) res[1][17]=a0;
+  if (res[1]!=0) res[1][18]=a1;
+  if (res[1]!=0) res[1][19]=a0;
+  if (res[1]!=0) res[1][20]=a0;
+  if (res[1]!=0) res[1][21]=a0;
+  if (res[1]!=0) res[1][22]=a0;
+  if (res[1]!=0) res[1][23]=a0;
+  if (res[1]!=0) res[1][24]=a0;
+  if (res[1]!=0) res[1][25]=a0;
+  if (res[1]!=0) res[1][26]=a0;
+  if (res[1]!=0) res[1][27]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f86(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_section_release_sliding_to_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_section_release_sliding_to_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_section_release_sliding_to_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_section_release_sliding_to_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_section_release_sliding_to_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_section_release_sliding_to_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_section_release_sliding_to_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_section_release_sliding_to_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "s";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_section_release_sliding_to_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "dx_ds";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_to_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_to_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_section_release_sliding_from:(x[7],p[12])->(s[4],ds_dx[4x7]) */
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][6];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=CLIMB_R(0.);
+  if (res[1]!=0) res[1][0]=a0;
+  if (res[1]!=0) res[1][1]=a0;
+  if (res[1]!=0) res[1][2]=a0;
+  if (res[1]!=0) res[1][3]=a0;
+  if (res[1]!=0) res[1][4]=a0;
+  if (res[1]!=0) res[1][5]=a0;
+  if (res[1]!=0) res[1][6]=a0;
+  if (res[1]!=0) res[1][7]=a0;
+  a1=CLIMB_R(1.);
+  if (res[1]!=0) res[1][8]=a1;
+  if (res[1]!=0) res[1][9]=a0;
+  if (res[1]!=0) res[1][10]=a0;
+  if (res[1]!=0) res[1][11]=a0;
+  if (res[1]!=0) res[1][12]=a0;
+  if (res[1]!=0) res[1][13]=a0;
+  if (res[1]!=0) res[1][14]=a0;
+  if (res[1]!=0) res[1][15]=a0;
+  if (res[1]!=0) res[1][16]=a0;
+  if (res[1]!=0) res[1][17]=a0;
+  if (res[1]!=0) res[1][18]=a1;
+  if (res[1]!=0) res[1][19]=a0;
+  if (res[1]!=0) res[1][20]=a0;
+  if (res[1]!=0) res[1][21]=a1;
+  if (res[1]!=0) res[1][22]=a0;
+  if (res[1]!=0) res[1][23]=a0;
+  if (res[1]!=0) res[1][24]=a0;
+  if (res[1]!=0) res[1][25]=a0;
+  if (res[1]!=0) res[1][26]=a0;
+  if (res[1]!=0) res[1][27]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f87(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_section_release_sliding_from_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_section_release_sliding_from_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_section_release_sliding_from_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_section_release_sliding_from_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_section_release_sliding_from_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_section_release_sliding_from_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_section_release_sliding_from_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_section_release_sliding_from_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_section_release_sliding_from_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "s";
+    case 1: return "ds_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_from_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_from_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    case 1: return casadi_s19;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_section_phase_to:(s[2],p[12])->(x[7],dx_ds[7x2]) */
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5291,7 +23662,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f88(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_alloc_mem(void) {
@@ -5349,7 +23720,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_section_phase_to_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -5358,7 +23729,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_to_sparsity_in(casad
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_to_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s14;
+    case 1: return casadi_s20;
     default: return 0;
   }
 }
@@ -5379,8 +23750,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_e_section_phase_from:(x[7],p[11])->(s[2],ds_dx[2x7]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_phase_from:(x[7],p[12])->(s[2],ds_dx[2x7]) */
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5409,7 +23780,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f89(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from_alloc_mem(void) {
@@ -5475,8 +23846,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_from_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s15;
+    case 0: return casadi_s8;
+    case 1: return casadi_s21;
     default: return 0;
   }
 }

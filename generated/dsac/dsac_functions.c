@@ -32,9 +32,49 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f100 CASADI_PREFIX(f100)
+#define casadi_f101 CASADI_PREFIX(f101)
+#define casadi_f102 CASADI_PREFIX(f102)
+#define casadi_f103 CASADI_PREFIX(f103)
+#define casadi_f104 CASADI_PREFIX(f104)
+#define casadi_f105 CASADI_PREFIX(f105)
+#define casadi_f106 CASADI_PREFIX(f106)
+#define casadi_f107 CASADI_PREFIX(f107)
+#define casadi_f108 CASADI_PREFIX(f108)
+#define casadi_f109 CASADI_PREFIX(f109)
 #define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f110 CASADI_PREFIX(f110)
+#define casadi_f111 CASADI_PREFIX(f111)
+#define casadi_f112 CASADI_PREFIX(f112)
+#define casadi_f113 CASADI_PREFIX(f113)
+#define casadi_f114 CASADI_PREFIX(f114)
+#define casadi_f115 CASADI_PREFIX(f115)
+#define casadi_f116 CASADI_PREFIX(f116)
+#define casadi_f117 CASADI_PREFIX(f117)
+#define casadi_f118 CASADI_PREFIX(f118)
+#define casadi_f119 CASADI_PREFIX(f119)
 #define casadi_f12 CASADI_PREFIX(f12)
+#define casadi_f120 CASADI_PREFIX(f120)
+#define casadi_f121 CASADI_PREFIX(f121)
+#define casadi_f122 CASADI_PREFIX(f122)
+#define casadi_f123 CASADI_PREFIX(f123)
+#define casadi_f124 CASADI_PREFIX(f124)
+#define casadi_f125 CASADI_PREFIX(f125)
+#define casadi_f126 CASADI_PREFIX(f126)
+#define casadi_f127 CASADI_PREFIX(f127)
+#define casadi_f128 CASADI_PREFIX(f128)
+#define casadi_f129 CASADI_PREFIX(f129)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f130 CASADI_PREFIX(f130)
+#define casadi_f131 CASADI_PREFIX(f131)
+#define casadi_f132 CASADI_PREFIX(f132)
+#define casadi_f133 CASADI_PREFIX(f133)
+#define casadi_f134 CASADI_PREFIX(f134)
+#define casadi_f135 CASADI_PREFIX(f135)
+#define casadi_f136 CASADI_PREFIX(f136)
+#define casadi_f137 CASADI_PREFIX(f137)
+#define casadi_f138 CASADI_PREFIX(f138)
+#define casadi_f139 CASADI_PREFIX(f139)
 #define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
@@ -71,11 +111,65 @@ extern "C" {
 #define casadi_f44 CASADI_PREFIX(f44)
 #define casadi_f45 CASADI_PREFIX(f45)
 #define casadi_f46 CASADI_PREFIX(f46)
+#define casadi_f47 CASADI_PREFIX(f47)
+#define casadi_f48 CASADI_PREFIX(f48)
+#define casadi_f49 CASADI_PREFIX(f49)
 #define casadi_f5 CASADI_PREFIX(f5)
+#define casadi_f50 CASADI_PREFIX(f50)
+#define casadi_f51 CASADI_PREFIX(f51)
+#define casadi_f52 CASADI_PREFIX(f52)
+#define casadi_f53 CASADI_PREFIX(f53)
+#define casadi_f54 CASADI_PREFIX(f54)
+#define casadi_f55 CASADI_PREFIX(f55)
+#define casadi_f56 CASADI_PREFIX(f56)
+#define casadi_f57 CASADI_PREFIX(f57)
+#define casadi_f58 CASADI_PREFIX(f58)
+#define casadi_f59 CASADI_PREFIX(f59)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f60 CASADI_PREFIX(f60)
+#define casadi_f61 CASADI_PREFIX(f61)
+#define casadi_f62 CASADI_PREFIX(f62)
+#define casadi_f63 CASADI_PREFIX(f63)
+#define casadi_f64 CASADI_PREFIX(f64)
+#define casadi_f65 CASADI_PREFIX(f65)
+#define casadi_f66 CASADI_PREFIX(f66)
+#define casadi_f67 CASADI_PREFIX(f67)
+#define casadi_f68 CASADI_PREFIX(f68)
+#define casadi_f69 CASADI_PREFIX(f69)
 #define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f70 CASADI_PREFIX(f70)
+#define casadi_f71 CASADI_PREFIX(f71)
+#define casadi_f72 CASADI_PREFIX(f72)
+#define casadi_f73 CASADI_PREFIX(f73)
+#define casadi_f74 CASADI_PREFIX(f74)
+#define casadi_f75 CASADI_PREFIX(f75)
+#define casadi_f76 CASADI_PREFIX(f76)
+#define casadi_f77 CASADI_PREFIX(f77)
+#define casadi_f78 CASADI_PREFIX(f78)
+#define casadi_f79 CASADI_PREFIX(f79)
 #define casadi_f8 CASADI_PREFIX(f8)
+#define casadi_f80 CASADI_PREFIX(f80)
+#define casadi_f81 CASADI_PREFIX(f81)
+#define casadi_f82 CASADI_PREFIX(f82)
+#define casadi_f83 CASADI_PREFIX(f83)
+#define casadi_f84 CASADI_PREFIX(f84)
+#define casadi_f85 CASADI_PREFIX(f85)
+#define casadi_f86 CASADI_PREFIX(f86)
+#define casadi_f87 CASADI_PREFIX(f87)
+#define casadi_f88 CASADI_PREFIX(f88)
+#define casadi_f89 CASADI_PREFIX(f89)
 #define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_f90 CASADI_PREFIX(f90)
+#define casadi_f91 CASADI_PREFIX(f91)
+#define casadi_f92 CASADI_PREFIX(f92)
+#define casadi_f93 CASADI_PREFIX(f93)
+#define casadi_f94 CASADI_PREFIX(f94)
+#define casadi_f95 CASADI_PREFIX(f95)
+#define casadi_f96 CASADI_PREFIX(f96)
+#define casadi_f97 CASADI_PREFIX(f97)
+#define casadi_f98 CASADI_PREFIX(f98)
+#define casadi_f99 CASADI_PREFIX(f99)
+#define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
@@ -83,6 +177,9 @@ extern "C" {
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s14 CASADI_PREFIX(s14)
+#define casadi_s15 CASADI_PREFIX(s15)
+#define casadi_s16 CASADI_PREFIX(s16)
+#define casadi_s17 CASADI_PREFIX(s17)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -110,35 +207,53 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {11, 1, 1};
+casadi_real casadi_fmin(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x<y ? x : y;
+#else
+  return fmin(x, y);
+#endif
+}
+
+static const casadi_int casadi_s0[3] = {12, 1, 1};
 static const casadi_int casadi_s1[3] = {7, 1, 1};
 static const casadi_int casadi_s2[3] = {6, 1, 1};
 static const casadi_int casadi_s3[3] = {3, 1, 1};
 static const casadi_int casadi_s4[3] = {8, 1, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
-static const casadi_int casadi_s6[3] = {12, 1, 1};
-static const casadi_int casadi_s7[3] = {3, 3, 1};
+static const casadi_int casadi_s6[3] = {3, 3, 1};
+static const casadi_int casadi_s7[3] = {9, 1, 1};
 static const casadi_int casadi_s8[11] = 
   {1, 7, 0, 1, 1, 1, 1, 1,
   1, 1, 0};
-static const casadi_int casadi_s9[11] = 
+static const casadi_int casadi_s9[3] = {2, 1, 1};
+static const casadi_int casadi_s10[11] = 
   {1, 7, 0, 0, 0, 0, 0, 0,
   0, 1, 0};
-static const casadi_int casadi_s10[13] = 
+static const casadi_int casadi_s11[13] = 
   {1, 7, 0, 0, 0, 1, 1, 1,
   2, 3, 0, 0, 0};
-static const casadi_int casadi_s11[19] = 
+static const casadi_int casadi_s12[11] = 
+  {1, 7, 0, 0, 0, 0, 0, 1,
+  1, 1, 0};
+static const casadi_int casadi_s13[19] = 
   {7, 7, 0, 1, 2, 4, 5, 6,
   7, 9, 0, 1, 2, 5, 5, 5,
   5, 5, 6};
-static const casadi_int casadi_s12[17] = 
+static const casadi_int casadi_s14[29] = 
+  {7, 7, 0, 1, 2, 6, 9, 12,
+  15, 19, 0, 1, 2, 3, 4, 5,
+  3, 4, 5, 3, 4, 5, 3, 4,
+  5, 3, 4, 5, 6};
+static const casadi_int casadi_s15[17] = 
   {7, 7, 0, 1, 2, 3, 4, 5,
   6, 7, 0, 1, 2, 3, 4, 5,
   6};
-static const casadi_int casadi_s13[3] = {2, 1, 1};
-static const casadi_int casadi_s14[3] = {10, 1, 1};
+static const casadi_int casadi_s16[3] = {4, 1, 1};
+static const casadi_int casadi_s17[3] = {10, 1, 1};
 
-/* dsac_drawing_geometry:(p[11])->(geometry[7]) */
+/* dsac_drawing_geometry:(p[12])->(geometry[7]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -257,7 +372,7 @@ CASADI_SYMBOL_EXPORT int dsac_drawing_geometry_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_flight_base:(x[7],p[11])->(base[6]) */
+/* dsac_flight_base:(x[7],p[12])->(base[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -365,7 +480,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_base_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_flight_bias:(x[7],p[11])->(h[3]) */
+/* dsac_flight_bias:(x[7],p[12])->(h[3]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -587,7 +702,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_bias_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_flight_drawing:(x[7],p[11])->(points[8]) */
+/* dsac_flight_drawing:(x[7],p[12])->(points[8]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -720,7 +835,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_drawing_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_flight_energy:(x[7],p[11])->(E) */
+/* dsac_flight_energy:(x[7],p[12])->(E) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -967,7 +1082,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_energy_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_flight_kinematics:(x[7],p[11])->(bodies[12]) */
+/* dsac_flight_kinematics:(x[7],p[12])->(bodies[12]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1109,7 +1224,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_kinematics_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
@@ -1130,7 +1245,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_kinematics_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_flight_mass_matrix:(x[7],p[11])->(M[3x3]) */
+/* dsac_flight_mass_matrix:(x[7],p[12])->(M[3x3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1264,7 +1379,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_mass_matrix_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1285,7 +1400,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_mass_matrix_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_flight_max_duration:(p[11])->(T_max) */
+/* dsac_flight_max_duration:(p[12])->(T_max) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1383,7 +1498,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_max_duration_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_flight_motor:(x[7],p[11])->(torque,power) */
+/* dsac_flight_motor:(x[7],p[12])->(torque,power) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1693,7 +1808,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_motor_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_flight_rhs:(x[7],p[11])->(xdot[7]) */
+/* dsac_flight_rhs:(x[7],p[12])->(xdot[7]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1984,7 +2099,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_rhs_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_flight_rhs_nd:(xhat[7],groups[8])->(xhat_dot[7]) */
+/* dsac_flight_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2279,7 +2394,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_rhs_nd_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s4;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -2307,7 +2422,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_rhs_nd_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_flight_state_scale:(p[11])->(scale[7]) */
+/* dsac_flight_state_scale:(p[12])->(scale[7]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2412,7 +2527,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_state_scale_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_groups_to_params:(groups[8],p[11])->(p_new[11]) */
+/* dsac_groups_to_params:(groups[9],p[12])->(p_new[12]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2456,6 +2571,8 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][9]=a2;
   a2=arg[0]? arg[0][5] : 0;
   if (res[0]!=0) res[0][10]=a2;
+  a2=arg[0]? arg[0][8] : 0;
+  if (res[0]!=0) res[0][11]=a2;
   return 0;
 }
 
@@ -2517,7 +2634,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_groups_to_params_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_groups_to_params_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s7;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2546,7 +2663,7 @@ CASADI_SYMBOL_EXPORT int dsac_groups_to_params_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_guard_fall_back:(x[7],p[11])->(g) */
+/* dsac_guard_fall_back:(x[7],p[12])->(g) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2647,7 +2764,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_guard_fall_back_jac:(x[7],p[11])->(dg_dx[1x7,1nz]) */
+/* dsac_guard_fall_back_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -2746,7 +2863,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_guard_impact:(x[7],p[11])->(g) */
+/* dsac_guard_impact:(x[7],p[12])->(g) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2846,8 +2963,178 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_guard_impact_jac:(x[7],p[11])->(dg_dx[1x7,1nz]) */
+/* dsac_guard_impact_enabled:(x[7],p[12])->(conditions[2]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00+a01);
+  a03=arg[0]? arg[0][3] : 0;
+  a04=(a02*a03);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=(a05*a00);
+  a07=arg[0]? arg[0][2] : 0;
+  a08=cos(a07);
+  a09=(a06*a08);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=(a10*a01);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a13=sin(a13);
+  a12=(a12*a13);
+  a13=(a07+a12);
+  a14=cos(a13);
+  a14=(a11*a14);
+  a09=(a09-a14);
+  a14=arg[1]? arg[1][2] : 0;
+  a15=(a14*a01);
+  a08=(a15*a08);
+  a09=(a09+a08);
+  a08=arg[0]? arg[0][5] : 0;
+  a16=(a09*a08);
+  a04=(a04+a16);
+  a03=(a09*a03);
+  a07=sin(a07);
+  a06=(a06*a07);
+  a13=sin(a13);
+  a11=(a11*a13);
+  a06=(a06-a11);
+  a15=(a15*a07);
+  a06=(a06+a15);
+  a15=arg[0]? arg[0][4] : 0;
+  a07=(a06*a15);
+  a03=(a03+a07);
+  a07=arg[1]? arg[1][5] : 0;
+  a11=arg[1]? arg[1][6] : 0;
+  a07=(a07+a11);
+  a05=casadi_sq(a05);
+  a05=(a05*a00);
+  a07=(a07+a05);
+  a05=casadi_sq(a10);
+  a05=(a05*a01);
+  a07=(a07+a05);
+  a05=casadi_sq(a14);
+  a05=(a05*a01);
+  a07=(a07+a05);
+  a05=-2.;
+  a05=(a05*a10);
+  a05=(a05*a14);
+  a05=(a05*a01);
+  a12=cos(a12);
+  a05=(a05*a12);
+  a07=(a07+a05);
+  a05=(a07*a08);
+  a03=(a03+a05);
+  a03=(a03/a07);
+  a09=(a09*a03);
+  a04=(a04-a09);
+  a02=(a02*a15);
+  a08=(a06*a08);
+  a02=(a02+a08);
+  a06=(a06*a03);
+  a02=(a02-a06);
+  a06=arg[1]? arg[1][11] : 0;
+  a02=(a02/a06);
+  a06=(a04-a02);
+  if (res[0]!=0) res[0][0]=a06;
+  a04=(a04+a02);
+  if (res[0]!=0) res[0][1]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f16(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2859,7 +3146,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac_alloc_mem(void) {
@@ -2945,8 +3232,1103 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_guard_motor_phase:(x[7],p[11])->(g) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_pulls:(x[7],p[12])->(g) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f18(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_pulls_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_pulls_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_pulls_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_pulls_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_pulls_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_pulls_enabled:(x[7],p[12])->(conditions) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00+a01);
+  a03=arg[0]? arg[0][3] : 0;
+  a02=(a02*a03);
+  a04=arg[1]? arg[1][3] : 0;
+  a05=(a04*a00);
+  a06=arg[0]? arg[0][2] : 0;
+  a07=cos(a06);
+  a08=(a05*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a09*a01);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a12=sin(a12);
+  a11=(a11*a12);
+  a12=(a06+a11);
+  a13=cos(a12);
+  a13=(a10*a13);
+  a08=(a08-a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a13*a01);
+  a07=(a14*a07);
+  a08=(a08+a07);
+  a07=arg[0]? arg[0][5] : 0;
+  a15=(a08*a07);
+  a02=(a02+a15);
+  a03=(a08*a03);
+  a06=sin(a06);
+  a05=(a05*a06);
+  a12=sin(a12);
+  a10=(a10*a12);
+  a05=(a05-a10);
+  a14=(a14*a06);
+  a05=(a05+a14);
+  a14=arg[0]? arg[0][4] : 0;
+  a05=(a05*a14);
+  a03=(a03+a05);
+  a05=arg[1]? arg[1][5] : 0;
+  a14=arg[1]? arg[1][6] : 0;
+  a05=(a05+a14);
+  a04=casadi_sq(a04);
+  a04=(a04*a00);
+  a05=(a05+a04);
+  a04=casadi_sq(a09);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=casadi_sq(a13);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=-2.;
+  a04=(a04*a09);
+  a04=(a04*a13);
+  a04=(a04*a01);
+  a11=cos(a11);
+  a04=(a04*a11);
+  a05=(a05+a04);
+  a07=(a05*a07);
+  a03=(a03+a07);
+  a03=(a03/a05);
+  a08=(a08*a03);
+  a02=(a02-a08);
+  a02=(-a02);
+  if (res[0]!=0) res[0][0]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f19(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_pulls_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_pulls_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_pulls_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_pulls_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_pulls_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_pulls_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f20(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_pulls_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_pulls_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_pulls_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_pulls_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_pulls_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_neg:(x[7],p[12])->(g) */
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f21(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_neg_enabled:(x[7],p[12])->(conditions) */
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00+a01);
+  a03=arg[0]? arg[0][3] : 0;
+  a04=(a02*a03);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=(a05*a00);
+  a07=arg[0]? arg[0][2] : 0;
+  a08=cos(a07);
+  a09=(a06*a08);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=(a10*a01);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a13=sin(a13);
+  a12=(a12*a13);
+  a13=(a07+a12);
+  a14=cos(a13);
+  a14=(a11*a14);
+  a09=(a09-a14);
+  a14=arg[1]? arg[1][2] : 0;
+  a15=(a14*a01);
+  a08=(a15*a08);
+  a09=(a09+a08);
+  a08=arg[0]? arg[0][5] : 0;
+  a16=(a09*a08);
+  a04=(a04+a16);
+  a03=(a09*a03);
+  a07=sin(a07);
+  a06=(a06*a07);
+  a13=sin(a13);
+  a11=(a11*a13);
+  a06=(a06-a11);
+  a15=(a15*a07);
+  a06=(a06+a15);
+  a15=arg[0]? arg[0][4] : 0;
+  a07=(a06*a15);
+  a03=(a03+a07);
+  a07=arg[1]? arg[1][5] : 0;
+  a11=arg[1]? arg[1][6] : 0;
+  a07=(a07+a11);
+  a05=casadi_sq(a05);
+  a05=(a05*a00);
+  a07=(a07+a05);
+  a05=casadi_sq(a10);
+  a05=(a05*a01);
+  a07=(a07+a05);
+  a05=casadi_sq(a14);
+  a05=(a05*a01);
+  a07=(a07+a05);
+  a05=-2.;
+  a05=(a05*a10);
+  a05=(a05*a14);
+  a05=(a05*a01);
+  a12=cos(a12);
+  a05=(a05*a12);
+  a07=(a07+a05);
+  a05=(a07*a08);
+  a03=(a03+a05);
+  a03=(a03/a07);
+  a09=(a09*a03);
+  a04=(a04-a09);
+  a02=(a02*a15);
+  a08=(a06*a08);
+  a02=(a02+a08);
+  a06=(a06*a03);
+  a02=(a02-a06);
+  a06=arg[1]? arg[1][11] : 0;
+  a02=(a02/a06);
+  a04=(a04+a02);
+  a04=(-a04);
+  if (res[0]!=0) res[0][0]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f22(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f23(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_pos:(x[7],p[12])->(g) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f24(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_pos_enabled:(x[7],p[12])->(conditions) */
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00+a01);
+  a03=arg[0]? arg[0][4] : 0;
+  a04=(a02*a03);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=(a05*a00);
+  a07=arg[0]? arg[0][2] : 0;
+  a08=sin(a07);
+  a09=(a06*a08);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=(a10*a01);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a13=sin(a13);
+  a12=(a12*a13);
+  a13=(a07+a12);
+  a14=sin(a13);
+  a14=(a11*a14);
+  a09=(a09-a14);
+  a14=arg[1]? arg[1][2] : 0;
+  a15=(a14*a01);
+  a08=(a15*a08);
+  a09=(a09+a08);
+  a08=arg[0]? arg[0][5] : 0;
+  a16=(a09*a08);
+  a04=(a04+a16);
+  a07=cos(a07);
+  a06=(a06*a07);
+  a13=cos(a13);
+  a11=(a11*a13);
+  a06=(a06-a11);
+  a15=(a15*a07);
+  a06=(a06+a15);
+  a15=arg[0]? arg[0][3] : 0;
+  a07=(a06*a15);
+  a03=(a09*a03);
+  a07=(a07+a03);
+  a03=arg[1]? arg[1][5] : 0;
+  a11=arg[1]? arg[1][6] : 0;
+  a03=(a03+a11);
+  a05=casadi_sq(a05);
+  a05=(a05*a00);
+  a03=(a03+a05);
+  a05=casadi_sq(a10);
+  a05=(a05*a01);
+  a03=(a03+a05);
+  a05=casadi_sq(a14);
+  a05=(a05*a01);
+  a03=(a03+a05);
+  a05=-2.;
+  a05=(a05*a10);
+  a05=(a05*a14);
+  a05=(a05*a01);
+  a12=cos(a12);
+  a05=(a05*a12);
+  a03=(a03+a05);
+  a05=(a03*a08);
+  a07=(a07+a05);
+  a07=(a07/a03);
+  a09=(a09*a07);
+  a04=(a04-a09);
+  a09=arg[1]? arg[1][11] : 0;
+  a04=(a04/a09);
+  a02=(a02*a15);
+  a08=(a06*a08);
+  a02=(a02+a08);
+  a06=(a06*a07);
+  a02=(a02-a06);
+  a04=(a04-a02);
+  if (res[0]!=0) res[0][0]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f25(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f26(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_motor_phase:(x[7],p[12])->(g) */
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2958,7 +4340,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_alloc_mem(void) {
@@ -3044,8 +4426,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_guard_motor_phase_jac:(x[7],p[11])->(dg_dx[1x7,1nz]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3057,7 +4439,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac_alloc_mem(void) {
@@ -3122,7 +4504,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3143,8 +4525,404 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_release:(x[7],p[11])->(g) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_neg:(x[7],p[12])->(g) */
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][6] : 0;
+  a0=sin(a0);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f29(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_motor_phase_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_motor_phase_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_motor_phase_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_motor_phase_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_motor_phase_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][6] : 0;
+  a0=cos(a0);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f30(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_motor_phase_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_motor_phase_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_motor_phase_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_motor_phase_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_motor_phase_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_motor_phase_stance_slip_pos:(x[7],p[12])->(g) */
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][6] : 0;
+  a0=sin(a0);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f31(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_motor_phase_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_motor_phase_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_motor_phase_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_motor_phase_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_motor_phase_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][6] : 0;
+  a0=cos(a0);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f32(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_motor_phase_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_motor_phase_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_motor_phase_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_motor_phase_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_motor_phase_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_motor_phase_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_release:(x[7],p[12])->(g) */
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3278,7 +5056,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_alloc_mem(void) {
@@ -3364,8 +5142,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_guard_release_jac:(x[7],p[11])->(dg_dx[1x7,3nz]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3560,7 +5338,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_jac_alloc_mem(void) {
@@ -3625,7 +5403,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_jac_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -3646,8 +5424,6374 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_jac_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_params_to_groups:(p[11])->(groups[8]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_neg:(x[7],p[12])->(g) */
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00+a01);
+  a03=1.;
+  a04=casadi_sq(a02);
+  a04=(a03+a04);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=(a05*a00);
+  a07=arg[0]? arg[0][2] : 0;
+  a08=cos(a07);
+  a09=(a06*a08);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=(a10*a01);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a14=sin(a13);
+  a15=(a12*a14);
+  a16=(a07+a15);
+  a17=cos(a16);
+  a18=(a11*a17);
+  a09=(a09-a18);
+  a18=arg[1]? arg[1][2] : 0;
+  a19=(a18*a01);
+  a20=(a19*a08);
+  a09=(a09+a20);
+  a20=casadi_sq(a09);
+  a04=(a04+a20);
+  a04=sqrt(a04);
+  a20=(a02/a04);
+  a21=(a09/a04);
+  a22=(a20*a21);
+  a23=(a20/a04);
+  a24=casadi_sq(a23);
+  a25=casadi_sq(a20);
+  a03=(a03-a25);
+  a25=casadi_sq(a03);
+  a24=(a24+a25);
+  a25=arg[1]? arg[1][11] : 0;
+  a26=casadi_sq(a25);
+  a24=(a24+a26);
+  a26=casadi_sq(a22);
+  a24=(a24+a26);
+  a24=sqrt(a24);
+  a22=(a22/a24);
+  a26=arg[1]? arg[1][8] : 0;
+  a27=(a05*a26);
+  a27=(a27*a00);
+  a07=sin(a07);
+  a27=(a27*a07);
+  a28=arg[1]? arg[1][6] : 0;
+  a29=(a12*a28);
+  a30=arg[1]? arg[1][9] : 0;
+  a31=casadi_sq(a30);
+  a29=(a29*a31);
+  a29=(a29*a14);
+  a27=(a27-a29);
+  a29=(a10*a26);
+  a29=(a29*a01);
+  a16=sin(a16);
+  a29=(a29*a16);
+  a27=(a27-a29);
+  a29=(a26*a18);
+  a29=(a29*a01);
+  a29=(a29*a07);
+  a27=(a27+a29);
+  a29=casadi_sq(a10);
+  a32=(a12*a29);
+  a32=(a32*a01);
+  a32=(a32*a31);
+  a32=(a32*a14);
+  a27=(a27-a32);
+  a32=(a12*a10);
+  a33=(a32*a18);
+  a33=(a33*a01);
+  a33=(a33*a31);
+  a33=(a33*a14);
+  a34=cos(a15);
+  a33=(a33*a34);
+  a27=(a27+a33);
+  a33=casadi_sq(a12);
+  a33=(a33*a10);
+  a35=(a33*a18);
+  a35=(a35*a01);
+  a35=(a35*a31);
+  a15=sin(a15);
+  a35=(a35*a15);
+  a13=cos(a13);
+  a36=casadi_sq(a13);
+  a35=(a35*a36);
+  a27=(a27+a35);
+  a35=2.;
+  a35=(a35*a12);
+  a35=(a35*a10);
+  a37=(a35*a18);
+  a37=(a37*a01);
+  a37=(a37*a30);
+  a38=arg[0]? arg[0][5] : 0;
+  a37=(a37*a38);
+  a37=(a37*a15);
+  a37=(a37*a13);
+  a27=(a27+a37);
+  a37=(a22*a27);
+  a03=(a03/a24);
+  a15=casadi_sq(a38);
+  a39=(a11*a15);
+  a40=(a39*a16);
+  a41=(a06*a15);
+  a42=(a41*a07);
+  a40=(a40-a42);
+  a15=(a19*a15);
+  a42=(a15*a07);
+  a40=(a40-a42);
+  a32=(a32*a01);
+  a32=(a32*a31);
+  a32=(a32*a14);
+  a14=(a32*a17);
+  a40=(a40+a14);
+  a33=(a33*a01);
+  a33=(a33*a31);
+  a31=(a33*a16);
+  a31=(a31*a36);
+  a40=(a40+a31);
+  a35=(a35*a01);
+  a35=(a35*a30);
+  a35=(a35*a38);
+  a35=(a35*a16);
+  a35=(a35*a13);
+  a40=(a40+a35);
+  a35=(a03*a40);
+  a25=(a25/a24);
+  a31=(a26*a00);
+  a26=(a26*a01);
+  a31=(a31+a26);
+  a41=(a41*a08);
+  a31=(a31+a41);
+  a39=(a39*a17);
+  a31=(a31-a39);
+  a15=(a15*a08);
+  a31=(a31+a15);
+  a32=(a32*a16);
+  a31=(a31+a32);
+  a33=(a33*a36);
+  a33=(a33*a17);
+  a31=(a31-a33);
+  a33=-2.;
+  a12=(a33*a12);
+  a12=(a12*a10);
+  a12=(a12*a01);
+  a12=(a12*a30);
+  a12=(a12*a38);
+  a12=(a12*a13);
+  a12=(a12*a17);
+  a31=(a31+a12);
+  a12=(a25*a31);
+  a35=(a35+a12);
+  a37=(a37-a35);
+  a35=(a09*a20);
+  a12=arg[1]? arg[1][5] : 0;
+  a12=(a12+a28);
+  a05=casadi_sq(a05);
+  a05=(a05*a00);
+  a12=(a12+a05);
+  a29=(a29*a01);
+  a12=(a12+a29);
+  a29=casadi_sq(a18);
+  a29=(a29*a01);
+  a12=(a12+a29);
+  a33=(a33*a10);
+  a33=(a33*a18);
+  a33=(a33*a01);
+  a33=(a33*a34);
+  a12=(a12+a33);
+  a33=(a12*a21);
+  a35=(a35+a33);
+  a33=(a35/a04);
+  a23=(a23/a24);
+  a34=(a33*a23);
+  a01=(a35*a20);
+  a09=(a09-a01);
+  a01=(a09*a03);
+  a34=(a34+a01);
+  a06=(a06*a07);
+  a11=(a11*a16);
+  a06=(a06-a11);
+  a19=(a19*a07);
+  a06=(a06+a19);
+  a19=(a06*a25);
+  a34=(a34+a19);
+  a35=(a35*a21);
+  a12=(a12-a35);
+  a35=(a12*a22);
+  a34=(a34-a35);
+  a35=(a34*a03);
+  a09=(a09-a35);
+  a35=(a34*a23);
+  a35=(a35-a33);
+  a33=(a06*a21);
+  a04=(a33/a04);
+  a19=(a04*a23);
+  a20=(a33*a20);
+  a07=(a20*a03);
+  a19=(a19-a07);
+  a07=(a02*a25);
+  a19=(a19+a07);
+  a33=(a33*a21);
+  a33=(a06-a33);
+  a21=(a33*a22);
+  a19=(a19-a21);
+  a23=(a19*a23);
+  a23=(a23-a04);
+  a04=casadi_sq(a23);
+  a03=(a19*a03);
+  a20=(a20+a03);
+  a03=casadi_sq(a20);
+  a04=(a04+a03);
+  a03=(a19*a25);
+  a02=(a02-a03);
+  a03=casadi_sq(a02);
+  a04=(a04+a03);
+  a03=(a19*a22);
+  a33=(a33+a03);
+  a03=casadi_sq(a33);
+  a04=(a04+a03);
+  a04=sqrt(a04);
+  a23=(a23/a04);
+  a03=(a35*a23);
+  a20=(a20/a04);
+  a21=(a09*a20);
+  a03=(a03-a21);
+  a25=(a34*a25);
+  a06=(a06-a25);
+  a02=(a02/a04);
+  a25=(a06*a02);
+  a03=(a03+a25);
+  a22=(a34*a22);
+  a12=(a12+a22);
+  a33=(a33/a04);
+  a22=(a12*a33);
+  a03=(a03+a22);
+  a22=(a03*a20);
+  a09=(a09+a22);
+  a23=(a03*a23);
+  a35=(a35-a23);
+  a35=casadi_sq(a35);
+  a23=casadi_sq(a09);
+  a35=(a35+a23);
+  a23=(a03*a02);
+  a06=(a06-a23);
+  a23=casadi_sq(a06);
+  a35=(a35+a23);
+  a23=(a03*a33);
+  a12=(a12-a23);
+  a23=casadi_sq(a12);
+  a35=(a35+a23);
+  a35=sqrt(a35);
+  a09=(a09/a35);
+  a09=(a09*a40);
+  a06=(a06/a35);
+  a06=(a06*a31);
+  a09=(a09+a06);
+  a12=(a12/a35);
+  a12=(a12*a27);
+  a09=(a09+a12);
+  a09=(a09/a35);
+  a34=(a34*a09);
+  a37=(a37+a34);
+  a20=(a20*a40);
+  a02=(a02*a31);
+  a20=(a20-a02);
+  a33=(a33*a27);
+  a20=(a20-a33);
+  a03=(a03*a09);
+  a20=(a20+a03);
+  a20=(a20/a04);
+  a19=(a19*a20);
+  a37=(a37-a19);
+  a37=(a37/a24);
+  if (res[0]!=0) res[0][0]=a37;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f35(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_release_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_release_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_release_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_release_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_release_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_release_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  casadi_real a84, a85, a86, a87, a88, a89, a90, a91, a92, a93, a94, a95;
+  casadi_real a96, a97, a98, a99;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=cos(a00);
+  a02=arg[1]? arg[1][2] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02*a03);
+  a05=arg[1]? arg[1][8] : 0;
+  a06=arg[1]? arg[1][0] : 0;
+  a07=(a05*a06);
+  a08=(a05*a03);
+  a07=(a07+a08);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=(a08*a06);
+  a10=arg[0]? arg[0][5] : 0;
+  a11=casadi_sq(a10);
+  a12=(a09*a11);
+  a13=(a12*a01);
+  a07=(a07+a13);
+  a13=arg[1]? arg[1][4] : 0;
+  a14=(a13*a03);
+  a15=(a14*a11);
+  a16=arg[1]? arg[1][10] : 0;
+  a17=arg[0]? arg[0][6] : 0;
+  a18=sin(a17);
+  a19=(a16*a18);
+  a20=(a00+a19);
+  a21=cos(a20);
+  a22=(a15*a21);
+  a07=(a07-a22);
+  a11=(a04*a11);
+  a22=(a11*a01);
+  a07=(a07+a22);
+  a22=(a16*a13);
+  a23=(a22*a03);
+  a24=arg[1]? arg[1][9] : 0;
+  a25=casadi_sq(a24);
+  a23=(a23*a25);
+  a26=(a23*a18);
+  a20=sin(a20);
+  a27=(a26*a20);
+  a07=(a07+a27);
+  a27=casadi_sq(a16);
+  a27=(a27*a13);
+  a28=(a27*a03);
+  a28=(a28*a25);
+  a17=cos(a17);
+  a29=casadi_sq(a17);
+  a30=(a28*a29);
+  a31=(a30*a21);
+  a07=(a07-a31);
+  a31=-2.;
+  a32=(a31*a16);
+  a32=(a32*a13);
+  a32=(a32*a03);
+  a32=(a32*a24);
+  a33=(a32*a10);
+  a34=(a33*a17);
+  a35=(a34*a21);
+  a07=(a07+a35);
+  a35=(a09*a01);
+  a36=(a14*a21);
+  a35=(a35-a36);
+  a36=(a04*a01);
+  a35=(a35+a36);
+  a36=(a06+a03);
+  a37=1.;
+  a38=casadi_sq(a36);
+  a38=(a37+a38);
+  a39=casadi_sq(a35);
+  a38=(a38+a39);
+  a38=sqrt(a38);
+  a39=(a36/a38);
+  a40=(a35*a39);
+  a41=arg[1]? arg[1][5] : 0;
+  a42=arg[1]? arg[1][6] : 0;
+  a41=(a41+a42);
+  a43=casadi_sq(a08);
+  a43=(a43*a06);
+  a41=(a41+a43);
+  a43=casadi_sq(a13);
+  a44=(a43*a03);
+  a41=(a41+a44);
+  a44=casadi_sq(a02);
+  a44=(a44*a03);
+  a41=(a41+a44);
+  a31=(a31*a13);
+  a31=(a31*a02);
+  a31=(a31*a03);
+  a44=cos(a19);
+  a45=(a31*a44);
+  a41=(a41+a45);
+  a45=(a35/a38);
+  a46=(a41*a45);
+  a40=(a40+a46);
+  a46=(a40/a38);
+  a47=(a39/a38);
+  a48=casadi_sq(a47);
+  a49=casadi_sq(a39);
+  a37=(a37-a49);
+  a49=casadi_sq(a37);
+  a48=(a48+a49);
+  a49=arg[1]? arg[1][11] : 0;
+  a50=casadi_sq(a49);
+  a48=(a48+a50);
+  a50=(a39*a45);
+  a51=casadi_sq(a50);
+  a48=(a48+a51);
+  a48=sqrt(a48);
+  a51=(a47/a48);
+  a52=(a46*a51);
+  a53=(a40*a39);
+  a53=(a35-a53);
+  a54=(a37/a48);
+  a55=(a53*a54);
+  a52=(a52+a55);
+  a00=sin(a00);
+  a55=(a09*a00);
+  a56=(a14*a20);
+  a55=(a55-a56);
+  a56=(a04*a00);
+  a55=(a55+a56);
+  a49=(a49/a48);
+  a56=(a55*a49);
+  a52=(a52+a56);
+  a56=(a40*a45);
+  a56=(a41-a56);
+  a57=(a50/a48);
+  a58=(a56*a57);
+  a52=(a52-a58);
+  a58=(a52/a48);
+  a59=(a52*a51);
+  a59=(a59-a46);
+  a60=(a55*a45);
+  a61=(a60/a38);
+  a62=(a61*a51);
+  a63=(a60*a39);
+  a64=(a63*a54);
+  a62=(a62-a64);
+  a64=(a36*a49);
+  a62=(a62+a64);
+  a64=(a60*a45);
+  a64=(a55-a64);
+  a65=(a64*a57);
+  a62=(a62-a65);
+  a65=(a62*a51);
+  a65=(a65-a61);
+  a66=casadi_sq(a65);
+  a67=(a62*a54);
+  a67=(a63+a67);
+  a68=casadi_sq(a67);
+  a66=(a66+a68);
+  a68=(a62*a49);
+  a68=(a36-a68);
+  a69=casadi_sq(a68);
+  a66=(a66+a69);
+  a69=(a62*a57);
+  a69=(a64+a69);
+  a70=casadi_sq(a69);
+  a66=(a66+a70);
+  a66=sqrt(a66);
+  a70=(a65/a66);
+  a71=(a59*a70);
+  a72=(a52*a54);
+  a72=(a53-a72);
+  a73=(a67/a66);
+  a74=(a72*a73);
+  a71=(a71-a74);
+  a74=(a52*a49);
+  a74=(a55-a74);
+  a75=(a68/a66);
+  a76=(a74*a75);
+  a71=(a71+a76);
+  a76=(a52*a57);
+  a76=(a56+a76);
+  a77=(a69/a66);
+  a78=(a76*a77);
+  a71=(a71+a78);
+  a78=(a62/a48);
+  a79=(a78/a66);
+  a80=(a71*a79);
+  a58=(a58-a80);
+  a80=(a71*a70);
+  a80=(a59-a80);
+  a81=casadi_sq(a80);
+  a82=(a71*a73);
+  a82=(a72+a82);
+  a83=casadi_sq(a82);
+  a81=(a81+a83);
+  a83=(a71*a75);
+  a83=(a74-a83);
+  a84=casadi_sq(a83);
+  a81=(a81+a84);
+  a84=(a71*a77);
+  a84=(a76-a84);
+  a85=casadi_sq(a84);
+  a81=(a81+a85);
+  a81=sqrt(a81);
+  a85=(a58/a81);
+  a86=(a07*a85);
+  a87=(a86/a81);
+  a88=(a83+a83);
+  a89=(a82/a81);
+  a90=(a15*a20);
+  a91=(a12*a00);
+  a90=(a90-a91);
+  a91=(a11*a00);
+  a90=(a90-a91);
+  a91=(a26*a21);
+  a90=(a90+a91);
+  a91=(a28*a20);
+  a92=(a91*a29);
+  a90=(a90+a92);
+  a92=2.;
+  a92=(a92*a16);
+  a92=(a92*a13);
+  a93=(a92*a03);
+  a93=(a93*a24);
+  a94=(a93*a10);
+  a95=(a94*a20);
+  a96=(a95*a17);
+  a90=(a90+a96);
+  a96=(a89*a90);
+  a83=(a83/a81);
+  a97=(a83*a07);
+  a96=(a96+a97);
+  a97=(a84/a81);
+  a08=(a08*a05);
+  a08=(a08*a06);
+  a06=(a08*a00);
+  a42=(a16*a42);
+  a42=(a42*a25);
+  a98=(a42*a18);
+  a06=(a06-a98);
+  a13=(a13*a05);
+  a13=(a13*a03);
+  a98=(a13*a20);
+  a06=(a06-a98);
+  a05=(a05*a02);
+  a05=(a05*a03);
+  a98=(a05*a00);
+  a06=(a06+a98);
+  a43=(a16*a43);
+  a43=(a43*a03);
+  a43=(a43*a25);
+  a98=(a43*a18);
+  a06=(a06-a98);
+  a22=(a22*a02);
+  a22=(a22*a03);
+  a22=(a22*a25);
+  a98=(a22*a18);
+  a99=(a98*a44);
+  a06=(a06+a99);
+  a27=(a27*a02);
+  a27=(a27*a03);
+  a27=(a27*a25);
+  a19=sin(a19);
+  a25=(a27*a19);
+  a99=(a25*a29);
+  a06=(a06+a99);
+  a92=(a92*a02);
+  a92=(a92*a03);
+  a92=(a92*a24);
+  a24=(a92*a10);
+  a03=(a24*a19);
+  a02=(a03*a17);
+  a06=(a06+a02);
+  a02=(a97*a06);
+  a96=(a96+a02);
+  a96=(a96/a81);
+  a02=(a96/a81);
+  a02=(a02*a58);
+  a58=(a97/a81);
+  a99=(a06*a85);
+  a58=(a58*a99);
+  a02=(a02+a58);
+  a58=(a83/a81);
+  a58=(a58*a86);
+  a02=(a02+a58);
+  a58=(a89/a81);
+  a86=(a90*a85);
+  a58=(a58*a86);
+  a02=(a02+a58);
+  a58=(a81+a81);
+  a02=(a02/a58);
+  a88=(a88*a02);
+  a87=(a87-a88);
+  a80=(a80+a80);
+  a80=(a80*a02);
+  a88=(a70*a80);
+  a58=(a96*a79);
+  a99=(a99/a81);
+  a84=(a84+a84);
+  a84=(a84*a02);
+  a99=(a99-a84);
+  a84=(a77*a99);
+  a58=(a58+a84);
+  a84=(a75*a87);
+  a58=(a58+a84);
+  a88=(a88-a58);
+  a86=(a86/a81);
+  a82=(a82+a82);
+  a82=(a82*a02);
+  a86=(a86-a82);
+  a82=(a73*a86);
+  a88=(a88+a82);
+  a82=(a75*a88);
+  a82=(a87+a82);
+  a02=(a06*a79);
+  a81=(a71*a99);
+  a02=(a02-a81);
+  a76=(a76*a88);
+  a02=(a02+a76);
+  a76=(a02/a66);
+  a69=(a69+a69);
+  a81=(a73*a90);
+  a58=(a75*a07);
+  a81=(a81-a58);
+  a58=(a77*a06);
+  a81=(a81-a58);
+  a58=(a71*a96);
+  a81=(a81+a58);
+  a81=(a81/a66);
+  a58=(a81/a66);
+  a58=(a58*a78);
+  a78=(a77/a66);
+  a78=(a78*a02);
+  a58=(a58-a78);
+  a78=(a75/a66);
+  a02=(a07*a79);
+  a87=(a71*a87);
+  a02=(a02-a87);
+  a74=(a74*a88);
+  a02=(a02+a74);
+  a78=(a78*a02);
+  a58=(a58-a78);
+  a78=(a73/a66);
+  a74=(a71*a86);
+  a87=(a90*a79);
+  a74=(a74-a87);
+  a72=(a72*a88);
+  a74=(a74-a72);
+  a78=(a78*a74);
+  a58=(a58-a78);
+  a78=(a70/a66);
+  a71=(a71*a80);
+  a59=(a59*a88);
+  a71=(a71+a59);
+  a78=(a78*a71);
+  a58=(a58-a78);
+  a78=(a66+a66);
+  a58=(a58/a78);
+  a69=(a69*a58);
+  a76=(a76+a69);
+  a69=(a57*a76);
+  a78=(a81/a48);
+  a69=(a69-a78);
+  a02=(a02/a66);
+  a68=(a68+a68);
+  a68=(a68*a58);
+  a02=(a02+a68);
+  a68=(a49*a02);
+  a69=(a69-a68);
+  a74=(a74/a66);
+  a67=(a67+a67);
+  a67=(a67*a58);
+  a74=(a74+a67);
+  a67=(a54*a74);
+  a69=(a69+a67);
+  a71=(a71/a66);
+  a65=(a65+a65);
+  a65=(a65*a58);
+  a71=(a71+a65);
+  a65=(a51*a71);
+  a69=(a69+a65);
+  a65=(a57*a69);
+  a65=(a76-a65);
+  a58=(a82+a65);
+  a66=(a54*a69);
+  a66=(a74-a66);
+  a67=(a39*a66);
+  a68=(a45*a65);
+  a67=(a67-a68);
+  a68=(a51*a69);
+  a68=(a68-a71);
+  a78=(a68/a38);
+  a67=(a67+a78);
+  a78=(a45*a67);
+  a58=(a58+a78);
+  a78=(a96/a48);
+  a59=(a77*a88);
+  a99=(a99+a59);
+  a59=(a57*a99);
+  a78=(a78+a59);
+  a59=(a49*a82);
+  a78=(a78-a59);
+  a70=(a70*a88);
+  a70=(a70-a80);
+  a80=(a51*a70);
+  a78=(a78+a80);
+  a88=(a73*a88);
+  a86=(a86-a88);
+  a88=(a54*a86);
+  a78=(a78-a88);
+  a88=(a49*a78);
+  a58=(a58+a88);
+  a88=(a04*a58);
+  a80=(a09*a58);
+  a88=(a88+a80);
+  a89=(a89*a85);
+  a73=(a73*a79);
+  a89=(a89-a73);
+  a73=(a54/a48);
+  a89=(a89-a73);
+  a80=(a11*a89);
+  a88=(a88-a80);
+  a80=(a12*a89);
+  a88=(a88-a80);
+  a77=(a77*a79);
+  a97=(a97*a85);
+  a77=(a77+a97);
+  a97=(a57/a48);
+  a77=(a77+a97);
+  a05=(a05*a77);
+  a88=(a88+a05);
+  a08=(a08*a77);
+  a88=(a88+a08);
+  a88=(a01*a88);
+  a75=(a75*a79);
+  a83=(a83*a85);
+  a75=(a75+a83);
+  a83=(a49/a48);
+  a75=(a75-a83);
+  a85=(a26*a75);
+  a58=(a14*a58);
+  a85=(a85-a58);
+  a58=(a17*a89);
+  a94=(a94*a58);
+  a85=(a85+a94);
+  a94=(a29*a89);
+  a94=(a28*a94);
+  a85=(a85+a94);
+  a94=(a15*a89);
+  a85=(a85+a94);
+  a13=(a13*a77);
+  a85=(a85-a13);
+  a85=(a21*a85);
+  a34=(a34*a75);
+  a30=(a30*a75);
+  a34=(a34-a30);
+  a15=(a15*a75);
+  a34=(a34-a15);
+  a26=(a26*a89);
+  a34=(a34+a26);
+  a26=(a54*a78);
+  a26=(a86+a26);
+  a15=(a51*a78);
+  a15=(a15-a70);
+  a30=(a15/a38);
+  a13=(a57*a78);
+  a13=(a99-a13);
+  a94=(a45*a13);
+  a79=(a39*a26);
+  a94=(a94+a79);
+  a30=(a30-a94);
+  a94=(a39*a30);
+  a94=(a26+a94);
+  a67=(a55*a67);
+  a65=(a60*a65);
+  a67=(a67-a65);
+  a65=(a40*a13);
+  a67=(a67-a65);
+  a41=(a41*a30);
+  a67=(a67+a41);
+  a99=(a52*a99);
+  a76=(a62*a76);
+  a99=(a99+a76);
+  a64=(a64*a69);
+  a99=(a99-a64);
+  a56=(a56*a78);
+  a99=(a99-a56);
+  a56=(a06/a48);
+  a99=(a99+a56);
+  a56=(a99/a48);
+  a50=(a50+a50);
+  a57=(a57*a06);
+  a54=(a54*a90);
+  a49=(a49*a07);
+  a54=(a54+a49);
+  a57=(a57-a54);
+  a96=(a52*a96);
+  a57=(a57+a96);
+  a81=(a62*a81);
+  a57=(a57-a81);
+  a57=(a57/a48);
+  a57=(a57/a48);
+  a51=(a51/a48);
+  a71=(a62*a71);
+  a81=(a61*a69);
+  a71=(a71+a81);
+  a70=(a52*a70);
+  a71=(a71+a70);
+  a70=(a46*a78);
+  a71=(a71+a70);
+  a51=(a51*a71);
+  a57=(a57+a51);
+  a36=(a36*a69);
+  a82=(a52*a82);
+  a02=(a62*a02);
+  a82=(a82+a02);
+  a36=(a36-a82);
+  a55=(a55*a78);
+  a36=(a36+a55);
+  a07=(a07/a48);
+  a36=(a36-a07);
+  a83=(a83*a36);
+  a57=(a57+a83);
+  a62=(a62*a74);
+  a63=(a63*a69);
+  a62=(a62-a63);
+  a52=(a52*a86);
+  a62=(a62-a52);
+  a53=(a53*a78);
+  a62=(a62+a53);
+  a90=(a90/a48);
+  a62=(a62-a90);
+  a73=(a73*a62);
+  a57=(a57+a73);
+  a97=(a97*a99);
+  a57=(a57+a97);
+  a97=(a48+a48);
+  a57=(a57/a97);
+  a50=(a50*a57);
+  a56=(a56-a50);
+  a50=(a39*a56);
+  a67=(a67+a50);
+  a50=(a67/a38);
+  a94=(a94+a50);
+  a50=(a35+a35);
+  a61=(a61/a38);
+  a61=(a61*a68);
+  a46=(a46/a38);
+  a46=(a46*a15);
+  a61=(a61+a46);
+  a46=(a47/a38);
+  a71=(a71/a48);
+  a15=(a47+a47);
+  a15=(a15*a57);
+  a71=(a71-a15);
+  a46=(a46*a71);
+  a61=(a61+a46);
+  a46=(a45/a38);
+  a46=(a46*a67);
+  a61=(a61+a46);
+  a60=(a60*a66);
+  a40=(a40*a26);
+  a60=(a60-a40);
+  a35=(a35*a30);
+  a60=(a60+a35);
+  a39=(a39+a39);
+  a62=(a62/a48);
+  a37=(a37+a37);
+  a37=(a37*a57);
+  a62=(a62-a37);
+  a39=(a39*a62);
+  a60=(a60-a39);
+  a71=(a71/a38);
+  a60=(a60+a71);
+  a56=(a45*a56);
+  a60=(a60+a56);
+  a47=(a47*a60);
+  a61=(a61+a47);
+  a38=(a38+a38);
+  a61=(a61/a38);
+  a50=(a50*a61);
+  a94=(a94-a50);
+  a50=(a14*a94);
+  a34=(a34-a50);
+  a34=(a20*a34);
+  a85=(a85-a34);
+  a88=(a88+a85);
+  a11=(a11*a75);
+  a12=(a12*a75);
+  a11=(a11+a12);
+  a12=(a04*a94);
+  a11=(a11+a12);
+  a94=(a09*a94);
+  a11=(a11+a94);
+  a11=(a00*a11);
+  a88=(a88-a11);
+  if (res[0]!=0) res[0][0]=a88;
+  a88=(a21*a75);
+  a11=(a17*a88);
+  a32=(a32*a11);
+  a58=(a20*a58);
+  a93=(a93*a58);
+  a32=(a32+a93);
+  a10=(a10+a10);
+  a01=(a01*a75);
+  a93=(a04*a01);
+  a58=(a14*a88);
+  a93=(a93-a58);
+  a01=(a09*a01);
+  a93=(a93+a01);
+  a00=(a00*a89);
+  a04=(a04*a00);
+  a93=(a93-a04);
+  a09=(a09*a00);
+  a93=(a93-a09);
+  a09=(a20*a89);
+  a14=(a14*a09);
+  a93=(a93+a14);
+  a10=(a10*a93);
+  a32=(a32+a10);
+  a10=(a17*a77);
+  a93=(a19*a10);
+  a92=(a92*a93);
+  a32=(a32+a92);
+  if (res[0]!=0) res[0][1]=a32;
+  a20=(a20*a75);
+  a20=(a23*a20);
+  a21=(a21*a89);
+  a23=(a23*a21);
+  a20=(a20+a23);
+  a23=(a44*a77);
+  a22=(a22*a23);
+  a20=(a20+a22);
+  a43=(a43*a77);
+  a20=(a20-a43);
+  a42=(a42*a77);
+  a20=(a20-a42);
+  a24=(a24*a10);
+  a29=(a29*a77);
+  a27=(a27*a29);
+  a24=(a24+a27);
+  a44=(a44*a24);
+  a45=(a45*a30);
+  a13=(a13+a45);
+  a31=(a31*a13);
+  a98=(a98*a77);
+  a31=(a31+a98);
+  a19=(a19*a31);
+  a44=(a44-a19);
+  a44=(a44+a85);
+  a16=(a16*a44);
+  a20=(a20+a16);
+  a20=(a17*a20);
+  a33=(a33*a88);
+  a95=(a95*a89);
+  a33=(a33+a95);
+  a03=(a03*a77);
+  a33=(a33+a03);
+  a17=(a17+a17);
+  a91=(a91*a89);
+  a28=(a28*a88);
+  a91=(a91-a28);
+  a25=(a25*a77);
+  a91=(a91+a25);
+  a17=(a17*a91);
+  a33=(a33+a17);
+  a18=(a18*a33);
+  a20=(a20-a18);
+  if (res[0]!=0) res[0][2]=a20;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f36(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_release_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_release_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_release_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_release_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_release_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_release_stance_slip_pos:(x[7],p[12])->(g) */
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=1.;
+  a05=casadi_sq(a03);
+  a05=(a04+a05);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=(a06*a01);
+  a08=arg[0]? arg[0][2] : 0;
+  a09=cos(a08);
+  a10=(a07*a09);
+  a11=arg[1]? arg[1][4] : 0;
+  a12=(a11*a02);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a16=(a13*a15);
+  a17=(a08+a16);
+  a18=cos(a17);
+  a19=(a12*a18);
+  a10=(a10-a19);
+  a19=arg[1]? arg[1][2] : 0;
+  a20=(a19*a02);
+  a21=(a20*a09);
+  a10=(a10+a21);
+  a21=casadi_sq(a10);
+  a05=(a05+a21);
+  a05=sqrt(a05);
+  a21=(a03/a05);
+  a22=(a21/a05);
+  a23=casadi_sq(a22);
+  a24=casadi_sq(a21);
+  a04=(a04-a24);
+  a24=casadi_sq(a04);
+  a23=(a23+a24);
+  a24=casadi_sq(a00);
+  a23=(a23+a24);
+  a24=(a10/a05);
+  a25=(a21*a24);
+  a26=casadi_sq(a25);
+  a23=(a23+a26);
+  a23=sqrt(a23);
+  a00=(a00/a23);
+  a26=arg[1]? arg[1][8] : 0;
+  a27=(a26*a01);
+  a28=(a26*a02);
+  a27=(a27+a28);
+  a28=arg[0]? arg[0][5] : 0;
+  a29=casadi_sq(a28);
+  a30=(a07*a29);
+  a31=(a30*a09);
+  a27=(a27+a31);
+  a31=(a12*a29);
+  a32=(a31*a18);
+  a27=(a27-a32);
+  a29=(a20*a29);
+  a09=(a29*a09);
+  a27=(a27+a09);
+  a09=(a13*a11);
+  a32=(a09*a02);
+  a33=arg[1]? arg[1][9] : 0;
+  a34=casadi_sq(a33);
+  a32=(a32*a34);
+  a32=(a32*a15);
+  a17=sin(a17);
+  a35=(a32*a17);
+  a27=(a27+a35);
+  a35=casadi_sq(a13);
+  a35=(a35*a11);
+  a36=(a35*a02);
+  a36=(a36*a34);
+  a14=cos(a14);
+  a37=casadi_sq(a14);
+  a38=(a36*a37);
+  a38=(a38*a18);
+  a27=(a27-a38);
+  a38=-2.;
+  a39=(a38*a13);
+  a39=(a39*a11);
+  a39=(a39*a02);
+  a39=(a39*a33);
+  a39=(a39*a28);
+  a39=(a39*a14);
+  a39=(a39*a18);
+  a27=(a27+a39);
+  a39=(a00*a27);
+  a04=(a04/a23);
+  a31=(a31*a17);
+  a08=sin(a08);
+  a30=(a30*a08);
+  a31=(a31-a30);
+  a29=(a29*a08);
+  a31=(a31-a29);
+  a32=(a32*a18);
+  a31=(a31+a32);
+  a36=(a36*a17);
+  a36=(a36*a37);
+  a31=(a31+a36);
+  a36=2.;
+  a36=(a36*a13);
+  a36=(a36*a11);
+  a32=(a36*a02);
+  a32=(a32*a33);
+  a32=(a32*a28);
+  a32=(a32*a17);
+  a32=(a32*a14);
+  a31=(a31+a32);
+  a32=(a04*a31);
+  a39=(a39-a32);
+  a25=(a25/a23);
+  a32=(a06*a26);
+  a32=(a32*a01);
+  a32=(a32*a08);
+  a18=arg[1]? arg[1][6] : 0;
+  a29=(a13*a18);
+  a29=(a29*a34);
+  a29=(a29*a15);
+  a32=(a32-a29);
+  a29=(a11*a26);
+  a29=(a29*a02);
+  a29=(a29*a17);
+  a32=(a32-a29);
+  a26=(a26*a19);
+  a26=(a26*a02);
+  a26=(a26*a08);
+  a32=(a32+a26);
+  a26=casadi_sq(a11);
+  a13=(a13*a26);
+  a13=(a13*a02);
+  a13=(a13*a34);
+  a13=(a13*a15);
+  a32=(a32-a13);
+  a09=(a09*a19);
+  a09=(a09*a02);
+  a09=(a09*a34);
+  a09=(a09*a15);
+  a15=cos(a16);
+  a09=(a09*a15);
+  a32=(a32+a09);
+  a35=(a35*a19);
+  a35=(a35*a02);
+  a35=(a35*a34);
+  a16=sin(a16);
+  a35=(a35*a16);
+  a35=(a35*a37);
+  a32=(a32+a35);
+  a36=(a36*a19);
+  a36=(a36*a02);
+  a36=(a36*a33);
+  a36=(a36*a28);
+  a36=(a36*a16);
+  a36=(a36*a14);
+  a32=(a32+a36);
+  a36=(a25*a32);
+  a39=(a39+a36);
+  a36=(a10*a21);
+  a14=arg[1]? arg[1][5] : 0;
+  a14=(a14+a18);
+  a06=casadi_sq(a06);
+  a06=(a06*a01);
+  a14=(a14+a06);
+  a26=(a26*a02);
+  a14=(a14+a26);
+  a26=casadi_sq(a19);
+  a26=(a26*a02);
+  a14=(a14+a26);
+  a38=(a38*a11);
+  a38=(a38*a19);
+  a38=(a38*a02);
+  a38=(a38*a15);
+  a14=(a14+a38);
+  a38=(a14*a24);
+  a36=(a36+a38);
+  a38=(a36/a05);
+  a22=(a22/a23);
+  a15=(a38*a22);
+  a02=(a36*a21);
+  a10=(a10-a02);
+  a02=(a10*a04);
+  a15=(a15+a02);
+  a07=(a07*a08);
+  a12=(a12*a17);
+  a07=(a07-a12);
+  a20=(a20*a08);
+  a07=(a07+a20);
+  a20=(a07*a00);
+  a15=(a15-a20);
+  a36=(a36*a24);
+  a14=(a14-a36);
+  a36=(a14*a25);
+  a15=(a15-a36);
+  a36=(a15*a04);
+  a10=(a10-a36);
+  a36=(a15*a22);
+  a36=(a36-a38);
+  a38=(a07*a24);
+  a05=(a38/a05);
+  a20=(a05*a22);
+  a21=(a38*a21);
+  a08=(a21*a04);
+  a20=(a20-a08);
+  a08=(a03*a00);
+  a20=(a20-a08);
+  a38=(a38*a24);
+  a38=(a07-a38);
+  a24=(a38*a25);
+  a20=(a20-a24);
+  a22=(a20*a22);
+  a22=(a22-a05);
+  a05=casadi_sq(a22);
+  a04=(a20*a04);
+  a21=(a21+a04);
+  a04=casadi_sq(a21);
+  a05=(a05+a04);
+  a04=(a20*a00);
+  a03=(a03+a04);
+  a04=casadi_sq(a03);
+  a05=(a05+a04);
+  a04=(a20*a25);
+  a38=(a38+a04);
+  a04=casadi_sq(a38);
+  a05=(a05+a04);
+  a05=sqrt(a05);
+  a22=(a22/a05);
+  a04=(a36*a22);
+  a21=(a21/a05);
+  a24=(a10*a21);
+  a04=(a04-a24);
+  a00=(a15*a00);
+  a07=(a07+a00);
+  a03=(a03/a05);
+  a00=(a07*a03);
+  a04=(a04+a00);
+  a25=(a15*a25);
+  a14=(a14+a25);
+  a38=(a38/a05);
+  a25=(a14*a38);
+  a04=(a04+a25);
+  a25=(a04*a21);
+  a10=(a10+a25);
+  a22=(a04*a22);
+  a36=(a36-a22);
+  a36=casadi_sq(a36);
+  a22=casadi_sq(a10);
+  a36=(a36+a22);
+  a22=(a04*a03);
+  a07=(a07-a22);
+  a22=casadi_sq(a07);
+  a36=(a36+a22);
+  a22=(a04*a38);
+  a14=(a14-a22);
+  a22=casadi_sq(a14);
+  a36=(a36+a22);
+  a36=sqrt(a36);
+  a10=(a10/a36);
+  a10=(a10*a31);
+  a07=(a07/a36);
+  a07=(a07*a27);
+  a10=(a10+a07);
+  a14=(a14/a36);
+  a14=(a14*a32);
+  a10=(a10+a14);
+  a10=(a10/a36);
+  a15=(a15*a10);
+  a39=(a39+a15);
+  a21=(a21*a31);
+  a03=(a03*a27);
+  a21=(a21-a03);
+  a38=(a38*a32);
+  a21=(a21-a38);
+  a04=(a04*a10);
+  a21=(a21+a04);
+  a21=(a21/a05);
+  a20=(a20*a21);
+  a39=(a39-a20);
+  a39=(a39/a23);
+  if (res[0]!=0) res[0][0]=a39;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f37(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_release_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_release_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_release_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_release_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_release_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_release_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  casadi_real a84, a85, a86, a87, a88, a89, a90, a91, a92, a93, a94, a95;
+  casadi_real a96, a97, a98, a99;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=cos(a00);
+  a02=arg[1]? arg[1][2] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02*a03);
+  a05=arg[1]? arg[1][8] : 0;
+  a06=arg[1]? arg[1][0] : 0;
+  a07=(a05*a06);
+  a08=(a05*a03);
+  a07=(a07+a08);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=(a08*a06);
+  a10=arg[0]? arg[0][5] : 0;
+  a11=casadi_sq(a10);
+  a12=(a09*a11);
+  a13=(a12*a01);
+  a07=(a07+a13);
+  a13=arg[1]? arg[1][4] : 0;
+  a14=(a13*a03);
+  a15=(a14*a11);
+  a16=arg[1]? arg[1][10] : 0;
+  a17=arg[0]? arg[0][6] : 0;
+  a18=sin(a17);
+  a19=(a16*a18);
+  a20=(a00+a19);
+  a21=cos(a20);
+  a22=(a15*a21);
+  a07=(a07-a22);
+  a11=(a04*a11);
+  a22=(a11*a01);
+  a07=(a07+a22);
+  a22=(a16*a13);
+  a23=(a22*a03);
+  a24=arg[1]? arg[1][9] : 0;
+  a25=casadi_sq(a24);
+  a23=(a23*a25);
+  a26=(a23*a18);
+  a20=sin(a20);
+  a27=(a26*a20);
+  a07=(a07+a27);
+  a27=casadi_sq(a16);
+  a27=(a27*a13);
+  a28=(a27*a03);
+  a28=(a28*a25);
+  a17=cos(a17);
+  a29=casadi_sq(a17);
+  a30=(a28*a29);
+  a31=(a30*a21);
+  a07=(a07-a31);
+  a31=-2.;
+  a32=(a31*a16);
+  a32=(a32*a13);
+  a32=(a32*a03);
+  a32=(a32*a24);
+  a33=(a32*a10);
+  a34=(a33*a17);
+  a35=(a34*a21);
+  a07=(a07+a35);
+  a35=(a09*a01);
+  a36=(a14*a21);
+  a35=(a35-a36);
+  a36=(a04*a01);
+  a35=(a35+a36);
+  a36=(a06+a03);
+  a37=1.;
+  a38=casadi_sq(a36);
+  a38=(a37+a38);
+  a39=casadi_sq(a35);
+  a38=(a38+a39);
+  a38=sqrt(a38);
+  a39=(a36/a38);
+  a40=(a35*a39);
+  a41=arg[1]? arg[1][5] : 0;
+  a42=arg[1]? arg[1][6] : 0;
+  a41=(a41+a42);
+  a43=casadi_sq(a08);
+  a43=(a43*a06);
+  a41=(a41+a43);
+  a43=casadi_sq(a13);
+  a44=(a43*a03);
+  a41=(a41+a44);
+  a44=casadi_sq(a02);
+  a44=(a44*a03);
+  a41=(a41+a44);
+  a31=(a31*a13);
+  a31=(a31*a02);
+  a31=(a31*a03);
+  a44=cos(a19);
+  a45=(a31*a44);
+  a41=(a41+a45);
+  a45=(a35/a38);
+  a46=(a41*a45);
+  a40=(a40+a46);
+  a46=(a40/a38);
+  a47=(a39/a38);
+  a48=casadi_sq(a47);
+  a49=casadi_sq(a39);
+  a37=(a37-a49);
+  a49=casadi_sq(a37);
+  a48=(a48+a49);
+  a49=arg[1]? arg[1][11] : 0;
+  a50=casadi_sq(a49);
+  a48=(a48+a50);
+  a50=(a39*a45);
+  a51=casadi_sq(a50);
+  a48=(a48+a51);
+  a48=sqrt(a48);
+  a51=(a47/a48);
+  a52=(a46*a51);
+  a53=(a40*a39);
+  a53=(a35-a53);
+  a54=(a37/a48);
+  a55=(a53*a54);
+  a52=(a52+a55);
+  a00=sin(a00);
+  a55=(a09*a00);
+  a56=(a14*a20);
+  a55=(a55-a56);
+  a56=(a04*a00);
+  a55=(a55+a56);
+  a49=(a49/a48);
+  a56=(a55*a49);
+  a52=(a52-a56);
+  a56=(a40*a45);
+  a56=(a41-a56);
+  a57=(a50/a48);
+  a58=(a56*a57);
+  a52=(a52-a58);
+  a58=(a52/a48);
+  a59=(a52*a51);
+  a59=(a59-a46);
+  a60=(a55*a45);
+  a61=(a60/a38);
+  a62=(a61*a51);
+  a63=(a60*a39);
+  a64=(a63*a54);
+  a62=(a62-a64);
+  a64=(a36*a49);
+  a62=(a62-a64);
+  a64=(a60*a45);
+  a64=(a55-a64);
+  a65=(a64*a57);
+  a62=(a62-a65);
+  a65=(a62*a51);
+  a65=(a65-a61);
+  a66=casadi_sq(a65);
+  a67=(a62*a54);
+  a67=(a63+a67);
+  a68=casadi_sq(a67);
+  a66=(a66+a68);
+  a68=(a62*a49);
+  a68=(a36+a68);
+  a69=casadi_sq(a68);
+  a66=(a66+a69);
+  a69=(a62*a57);
+  a69=(a64+a69);
+  a70=casadi_sq(a69);
+  a66=(a66+a70);
+  a66=sqrt(a66);
+  a70=(a65/a66);
+  a71=(a59*a70);
+  a72=(a52*a54);
+  a72=(a53-a72);
+  a73=(a67/a66);
+  a74=(a72*a73);
+  a71=(a71-a74);
+  a74=(a52*a49);
+  a74=(a55+a74);
+  a75=(a68/a66);
+  a76=(a74*a75);
+  a71=(a71+a76);
+  a76=(a52*a57);
+  a76=(a56+a76);
+  a77=(a69/a66);
+  a78=(a76*a77);
+  a71=(a71+a78);
+  a78=(a62/a48);
+  a79=(a78/a66);
+  a80=(a71*a79);
+  a58=(a58-a80);
+  a80=(a71*a70);
+  a80=(a59-a80);
+  a81=casadi_sq(a80);
+  a82=(a71*a73);
+  a82=(a72+a82);
+  a83=casadi_sq(a82);
+  a81=(a81+a83);
+  a83=(a71*a75);
+  a83=(a74-a83);
+  a84=casadi_sq(a83);
+  a81=(a81+a84);
+  a84=(a71*a77);
+  a84=(a76-a84);
+  a85=casadi_sq(a84);
+  a81=(a81+a85);
+  a81=sqrt(a81);
+  a85=(a58/a81);
+  a86=(a07*a85);
+  a87=(a86/a81);
+  a88=(a83+a83);
+  a89=(a82/a81);
+  a90=(a15*a20);
+  a91=(a12*a00);
+  a90=(a90-a91);
+  a91=(a11*a00);
+  a90=(a90-a91);
+  a91=(a26*a21);
+  a90=(a90+a91);
+  a91=(a28*a20);
+  a92=(a91*a29);
+  a90=(a90+a92);
+  a92=2.;
+  a92=(a92*a16);
+  a92=(a92*a13);
+  a93=(a92*a03);
+  a93=(a93*a24);
+  a94=(a93*a10);
+  a95=(a94*a20);
+  a96=(a95*a17);
+  a90=(a90+a96);
+  a96=(a89*a90);
+  a83=(a83/a81);
+  a97=(a83*a07);
+  a96=(a96+a97);
+  a97=(a84/a81);
+  a08=(a08*a05);
+  a08=(a08*a06);
+  a06=(a08*a00);
+  a42=(a16*a42);
+  a42=(a42*a25);
+  a98=(a42*a18);
+  a06=(a06-a98);
+  a13=(a13*a05);
+  a13=(a13*a03);
+  a98=(a13*a20);
+  a06=(a06-a98);
+  a05=(a05*a02);
+  a05=(a05*a03);
+  a98=(a05*a00);
+  a06=(a06+a98);
+  a43=(a16*a43);
+  a43=(a43*a03);
+  a43=(a43*a25);
+  a98=(a43*a18);
+  a06=(a06-a98);
+  a22=(a22*a02);
+  a22=(a22*a03);
+  a22=(a22*a25);
+  a98=(a22*a18);
+  a99=(a98*a44);
+  a06=(a06+a99);
+  a27=(a27*a02);
+  a27=(a27*a03);
+  a27=(a27*a25);
+  a19=sin(a19);
+  a25=(a27*a19);
+  a99=(a25*a29);
+  a06=(a06+a99);
+  a92=(a92*a02);
+  a92=(a92*a03);
+  a92=(a92*a24);
+  a24=(a92*a10);
+  a03=(a24*a19);
+  a02=(a03*a17);
+  a06=(a06+a02);
+  a02=(a97*a06);
+  a96=(a96+a02);
+  a96=(a96/a81);
+  a02=(a96/a81);
+  a02=(a02*a58);
+  a58=(a97/a81);
+  a99=(a06*a85);
+  a58=(a58*a99);
+  a02=(a02+a58);
+  a58=(a83/a81);
+  a58=(a58*a86);
+  a02=(a02+a58);
+  a58=(a89/a81);
+  a86=(a90*a85);
+  a58=(a58*a86);
+  a02=(a02+a58);
+  a58=(a81+a81);
+  a02=(a02/a58);
+  a88=(a88*a02);
+  a87=(a87-a88);
+  a80=(a80+a80);
+  a80=(a80*a02);
+  a88=(a70*a80);
+  a58=(a96*a79);
+  a99=(a99/a81);
+  a84=(a84+a84);
+  a84=(a84*a02);
+  a99=(a99-a84);
+  a84=(a77*a99);
+  a58=(a58+a84);
+  a84=(a75*a87);
+  a58=(a58+a84);
+  a88=(a88-a58);
+  a86=(a86/a81);
+  a82=(a82+a82);
+  a82=(a82*a02);
+  a86=(a86-a82);
+  a82=(a73*a86);
+  a88=(a88+a82);
+  a82=(a75*a88);
+  a82=(a87+a82);
+  a02=(a06*a79);
+  a81=(a71*a99);
+  a02=(a02-a81);
+  a76=(a76*a88);
+  a02=(a02+a76);
+  a76=(a02/a66);
+  a69=(a69+a69);
+  a81=(a73*a90);
+  a58=(a75*a07);
+  a81=(a81-a58);
+  a58=(a77*a06);
+  a81=(a81-a58);
+  a58=(a71*a96);
+  a81=(a81+a58);
+  a81=(a81/a66);
+  a58=(a81/a66);
+  a58=(a58*a78);
+  a78=(a77/a66);
+  a78=(a78*a02);
+  a58=(a58-a78);
+  a78=(a75/a66);
+  a02=(a07*a79);
+  a87=(a71*a87);
+  a02=(a02-a87);
+  a74=(a74*a88);
+  a02=(a02+a74);
+  a78=(a78*a02);
+  a58=(a58-a78);
+  a78=(a73/a66);
+  a74=(a71*a86);
+  a87=(a90*a79);
+  a74=(a74-a87);
+  a72=(a72*a88);
+  a74=(a74-a72);
+  a78=(a78*a74);
+  a58=(a58-a78);
+  a78=(a70/a66);
+  a71=(a71*a80);
+  a59=(a59*a88);
+  a71=(a71+a59);
+  a78=(a78*a71);
+  a58=(a58-a78);
+  a78=(a66+a66);
+  a58=(a58/a78);
+  a69=(a69*a58);
+  a76=(a76+a69);
+  a69=(a57*a76);
+  a78=(a81/a48);
+  a69=(a69-a78);
+  a02=(a02/a66);
+  a68=(a68+a68);
+  a68=(a68*a58);
+  a02=(a02+a68);
+  a68=(a49*a02);
+  a69=(a69+a68);
+  a74=(a74/a66);
+  a67=(a67+a67);
+  a67=(a67*a58);
+  a74=(a74+a67);
+  a67=(a54*a74);
+  a69=(a69+a67);
+  a71=(a71/a66);
+  a65=(a65+a65);
+  a65=(a65*a58);
+  a71=(a71+a65);
+  a65=(a51*a71);
+  a69=(a69+a65);
+  a65=(a57*a69);
+  a65=(a76-a65);
+  a58=(a82+a65);
+  a66=(a54*a69);
+  a66=(a74-a66);
+  a67=(a39*a66);
+  a68=(a45*a65);
+  a67=(a67-a68);
+  a68=(a51*a69);
+  a68=(a68-a71);
+  a78=(a68/a38);
+  a67=(a67+a78);
+  a78=(a45*a67);
+  a58=(a58+a78);
+  a78=(a96/a48);
+  a59=(a77*a88);
+  a99=(a99+a59);
+  a59=(a57*a99);
+  a78=(a78+a59);
+  a59=(a49*a82);
+  a78=(a78+a59);
+  a70=(a70*a88);
+  a70=(a70-a80);
+  a80=(a51*a70);
+  a78=(a78+a80);
+  a88=(a73*a88);
+  a86=(a86-a88);
+  a88=(a54*a86);
+  a78=(a78-a88);
+  a88=(a49*a78);
+  a58=(a58-a88);
+  a88=(a04*a58);
+  a80=(a09*a58);
+  a88=(a88+a80);
+  a77=(a77*a79);
+  a97=(a97*a85);
+  a77=(a77+a97);
+  a97=(a57/a48);
+  a77=(a77+a97);
+  a05=(a05*a77);
+  a88=(a88+a05);
+  a08=(a08*a77);
+  a88=(a88+a08);
+  a89=(a89*a85);
+  a73=(a73*a79);
+  a89=(a89-a73);
+  a73=(a54/a48);
+  a89=(a89-a73);
+  a08=(a11*a89);
+  a88=(a88-a08);
+  a08=(a12*a89);
+  a88=(a88-a08);
+  a88=(a01*a88);
+  a08=(a17*a89);
+  a94=(a94*a08);
+  a58=(a14*a58);
+  a13=(a13*a77);
+  a58=(a58+a13);
+  a94=(a94-a58);
+  a58=(a29*a89);
+  a58=(a28*a58);
+  a94=(a94+a58);
+  a58=(a15*a89);
+  a94=(a94+a58);
+  a75=(a75*a79);
+  a83=(a83*a85);
+  a75=(a75+a83);
+  a83=(a49/a48);
+  a75=(a75+a83);
+  a85=(a26*a75);
+  a94=(a94+a85);
+  a94=(a21*a94);
+  a26=(a26*a89);
+  a34=(a34*a75);
+  a26=(a26+a34);
+  a30=(a30*a75);
+  a26=(a26-a30);
+  a15=(a15*a75);
+  a26=(a26-a15);
+  a15=(a54*a78);
+  a15=(a86+a15);
+  a30=(a51*a78);
+  a30=(a30-a70);
+  a34=(a30/a38);
+  a85=(a57*a78);
+  a85=(a99-a85);
+  a79=(a45*a85);
+  a58=(a39*a15);
+  a79=(a79+a58);
+  a34=(a34-a79);
+  a79=(a39*a34);
+  a79=(a15+a79);
+  a67=(a55*a67);
+  a65=(a60*a65);
+  a67=(a67-a65);
+  a65=(a40*a85);
+  a67=(a67-a65);
+  a41=(a41*a34);
+  a67=(a67+a41);
+  a99=(a52*a99);
+  a76=(a62*a76);
+  a99=(a99+a76);
+  a64=(a64*a69);
+  a99=(a99-a64);
+  a56=(a56*a78);
+  a99=(a99-a56);
+  a56=(a06/a48);
+  a99=(a99+a56);
+  a56=(a99/a48);
+  a50=(a50+a50);
+  a49=(a49*a07);
+  a54=(a54*a90);
+  a49=(a49-a54);
+  a57=(a57*a06);
+  a49=(a49+a57);
+  a96=(a52*a96);
+  a49=(a49+a96);
+  a81=(a62*a81);
+  a49=(a49-a81);
+  a49=(a49/a48);
+  a49=(a49/a48);
+  a51=(a51/a48);
+  a71=(a62*a71);
+  a81=(a61*a69);
+  a71=(a71+a81);
+  a70=(a52*a70);
+  a71=(a71+a70);
+  a70=(a46*a78);
+  a71=(a71+a70);
+  a51=(a51*a71);
+  a49=(a49+a51);
+  a97=(a97*a99);
+  a49=(a49+a97);
+  a74=(a62*a74);
+  a63=(a63*a69);
+  a74=(a74-a63);
+  a86=(a52*a86);
+  a74=(a74-a86);
+  a53=(a53*a78);
+  a74=(a74+a53);
+  a90=(a90/a48);
+  a74=(a74-a90);
+  a73=(a73*a74);
+  a49=(a49+a73);
+  a52=(a52*a82);
+  a62=(a62*a02);
+  a52=(a52+a62);
+  a36=(a36*a69);
+  a52=(a52-a36);
+  a55=(a55*a78);
+  a52=(a52-a55);
+  a07=(a07/a48);
+  a52=(a52+a07);
+  a83=(a83*a52);
+  a49=(a49+a83);
+  a83=(a48+a48);
+  a49=(a49/a83);
+  a50=(a50*a49);
+  a56=(a56-a50);
+  a50=(a39*a56);
+  a67=(a67+a50);
+  a50=(a67/a38);
+  a79=(a79+a50);
+  a50=(a35+a35);
+  a61=(a61/a38);
+  a61=(a61*a68);
+  a46=(a46/a38);
+  a46=(a46*a30);
+  a61=(a61+a46);
+  a46=(a45/a38);
+  a46=(a46*a67);
+  a61=(a61+a46);
+  a46=(a47/a38);
+  a71=(a71/a48);
+  a67=(a47+a47);
+  a67=(a67*a49);
+  a71=(a71-a67);
+  a46=(a46*a71);
+  a61=(a61+a46);
+  a60=(a60*a66);
+  a40=(a40*a15);
+  a60=(a60-a40);
+  a35=(a35*a34);
+  a60=(a60+a35);
+  a56=(a45*a56);
+  a60=(a60+a56);
+  a39=(a39+a39);
+  a74=(a74/a48);
+  a37=(a37+a37);
+  a37=(a37*a49);
+  a74=(a74-a37);
+  a39=(a39*a74);
+  a60=(a60-a39);
+  a71=(a71/a38);
+  a60=(a60+a71);
+  a47=(a47*a60);
+  a61=(a61+a47);
+  a38=(a38+a38);
+  a61=(a61/a38);
+  a50=(a50*a61);
+  a79=(a79-a50);
+  a50=(a14*a79);
+  a26=(a26-a50);
+  a26=(a20*a26);
+  a94=(a94-a26);
+  a88=(a88+a94);
+  a11=(a11*a75);
+  a12=(a12*a75);
+  a11=(a11+a12);
+  a12=(a04*a79);
+  a11=(a11+a12);
+  a79=(a09*a79);
+  a11=(a11+a79);
+  a11=(a00*a11);
+  a88=(a88-a11);
+  if (res[0]!=0) res[0][0]=a88;
+  a88=(a17*a77);
+  a11=(a19*a88);
+  a92=(a92*a11);
+  a08=(a20*a08);
+  a93=(a93*a08);
+  a92=(a92+a93);
+  a93=(a21*a75);
+  a08=(a17*a93);
+  a32=(a32*a08);
+  a92=(a92+a32);
+  a10=(a10+a10);
+  a32=(a20*a89);
+  a32=(a14*a32);
+  a00=(a00*a89);
+  a08=(a04*a00);
+  a00=(a09*a00);
+  a08=(a08+a00);
+  a32=(a32-a08);
+  a01=(a01*a75);
+  a04=(a04*a01);
+  a32=(a32+a04);
+  a14=(a14*a93);
+  a32=(a32-a14);
+  a09=(a09*a01);
+  a32=(a32+a09);
+  a10=(a10*a32);
+  a92=(a92+a10);
+  if (res[0]!=0) res[0][1]=a92;
+  a92=(a44*a77);
+  a22=(a22*a92);
+  a43=(a43*a77);
+  a22=(a22-a43);
+  a42=(a42*a77);
+  a22=(a22-a42);
+  a21=(a21*a89);
+  a21=(a23*a21);
+  a22=(a22+a21);
+  a20=(a20*a75);
+  a23=(a23*a20);
+  a22=(a22+a23);
+  a24=(a24*a88);
+  a29=(a29*a77);
+  a27=(a27*a29);
+  a24=(a24+a27);
+  a44=(a44*a24);
+  a45=(a45*a34);
+  a85=(a85+a45);
+  a31=(a31*a85);
+  a98=(a98*a77);
+  a31=(a31+a98);
+  a19=(a19*a31);
+  a44=(a44-a19);
+  a44=(a44+a94);
+  a16=(a16*a44);
+  a22=(a22+a16);
+  a22=(a17*a22);
+  a03=(a03*a77);
+  a95=(a95*a89);
+  a03=(a03+a95);
+  a33=(a33*a93);
+  a03=(a03+a33);
+  a17=(a17+a17);
+  a25=(a25*a77);
+  a91=(a91*a89);
+  a25=(a25+a91);
+  a28=(a28*a93);
+  a25=(a25-a28);
+  a17=(a17*a25);
+  a03=(a03+a17);
+  a18=(a18*a03);
+  a22=(a22-a18);
+  if (res[0]!=0) res[0][2]=a22;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f38(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_release_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_release_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_release_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_release_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_release_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_release_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_begins:(x[7],p[12])->(g) */
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a12=(a09*a11);
+  a13=(a03+a12);
+  a14=cos(a13);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1]? arg[1][8] : 0;
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a03=sin(a03);
+  a18=(a18*a03);
+  a19=arg[1]? arg[1][6] : 0;
+  a20=(a09*a19);
+  a21=arg[1]? arg[1][9] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a13=sin(a13);
+  a20=(a20*a13);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a23=(a09*a20);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a18=(a18-a23);
+  a23=(a09*a06);
+  a24=(a23*a15);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a25=cos(a12);
+  a24=(a24*a25);
+  a18=(a18+a24);
+  a24=casadi_sq(a09);
+  a24=(a24*a06);
+  a26=(a24*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a12=sin(a12);
+  a26=(a26*a12);
+  a10=cos(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=2.;
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0]? arg[0][5] : 0;
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1]? arg[1][5] : 0;
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-2.;
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a25);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a25=(a00*a13);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a25=(a25-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a25=(a25-a19);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a11=(a23*a14);
+  a25=(a25+a11);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a22=(a24*a13);
+  a22=(a22*a27);
+  a25=(a25+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a13);
+  a26=(a26*a10);
+  a25=(a25+a26);
+  a05=(a05-a25);
+  a02=(a02*a03);
+  a08=(a08*a13);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a23=(a23*a13);
+  a01=(a01+a23);
+  a24=(a24*a27);
+  a24=(a24*a14);
+  a01=(a01-a24);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=(a02/a01);
+  a05=(a05-a02);
+  if (res[0]!=0) res[0][0]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f39(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_begins_enabled:(x[7],p[12])->(conditions) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[1]? arg[1][11] : 0;
+  a0=(1./a0);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f40(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_begins_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_begins_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=cos(a00);
+  a02=arg[1]? arg[1][2] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02*a03);
+  a05=arg[0]? arg[0][5] : 0;
+  a06=casadi_sq(a05);
+  a07=(a04*a06);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=arg[1]? arg[1][8] : 0;
+  a10=(a08*a09);
+  a11=arg[1]? arg[1][0] : 0;
+  a10=(a10*a11);
+  a12=sin(a00);
+  a13=(a10*a12);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=arg[1]? arg[1][6] : 0;
+  a16=(a14*a15);
+  a17=arg[1]? arg[1][9] : 0;
+  a18=casadi_sq(a17);
+  a16=(a16*a18);
+  a19=arg[0]? arg[0][6] : 0;
+  a20=sin(a19);
+  a21=(a16*a20);
+  a13=(a13-a21);
+  a21=arg[1]? arg[1][4] : 0;
+  a22=(a21*a09);
+  a22=(a22*a03);
+  a23=(a14*a20);
+  a00=(a00+a23);
+  a24=sin(a00);
+  a25=(a22*a24);
+  a13=(a13-a25);
+  a09=(a09*a02);
+  a09=(a09*a03);
+  a25=(a09*a12);
+  a13=(a13+a25);
+  a25=casadi_sq(a21);
+  a26=(a14*a25);
+  a26=(a26*a03);
+  a26=(a26*a18);
+  a27=(a26*a20);
+  a13=(a13-a27);
+  a27=(a14*a21);
+  a28=(a27*a02);
+  a28=(a28*a03);
+  a28=(a28*a18);
+  a29=(a28*a20);
+  a30=cos(a23);
+  a31=(a29*a30);
+  a13=(a13+a31);
+  a31=casadi_sq(a14);
+  a31=(a31*a21);
+  a32=(a31*a02);
+  a32=(a32*a03);
+  a32=(a32*a18);
+  a23=sin(a23);
+  a33=(a32*a23);
+  a19=cos(a19);
+  a34=casadi_sq(a19);
+  a35=(a33*a34);
+  a13=(a13+a35);
+  a35=2.;
+  a35=(a35*a14);
+  a35=(a35*a21);
+  a36=(a35*a02);
+  a36=(a36*a03);
+  a36=(a36*a17);
+  a37=(a36*a05);
+  a38=(a37*a23);
+  a39=(a38*a19);
+  a13=(a13+a39);
+  a39=arg[1]? arg[1][5] : 0;
+  a39=(a39+a15);
+  a15=casadi_sq(a08);
+  a15=(a15*a11);
+  a39=(a39+a15);
+  a25=(a25*a03);
+  a39=(a39+a25);
+  a25=casadi_sq(a02);
+  a25=(a25*a03);
+  a39=(a39+a25);
+  a25=-2.;
+  a15=(a25*a21);
+  a15=(a15*a02);
+  a15=(a15*a03);
+  a02=(a15*a30);
+  a39=(a39+a02);
+  a13=(a13/a39);
+  a02=arg[1]? arg[1][11] : 0;
+  a40=(a13/a02);
+  a41=(a04*a40);
+  a08=(a08*a11);
+  a11=(a08*a40);
+  a41=(a41+a11);
+  a41=(a07-a41);
+  a11=(a08*a06);
+  a41=(a41+a11);
+  a42=(a08*a01);
+  a43=(a21*a03);
+  a00=cos(a00);
+  a44=(a43*a00);
+  a42=(a42-a44);
+  a44=(a04*a01);
+  a42=(a42+a44);
+  a44=(a08*a12);
+  a45=(a43*a24);
+  a46=(a44-a45);
+  a47=(a04*a12);
+  a46=(a46+a47);
+  a46=(a46/a02);
+  a42=(a42-a46);
+  a46=(a42/a39);
+  a09=(a09*a46);
+  a41=(a41+a09);
+  a10=(a10*a46);
+  a41=(a41+a10);
+  a41=(a01*a41);
+  a27=(a27*a03);
+  a27=(a27*a18);
+  a10=(a27*a20);
+  a09=(a10/a02);
+  a40=(a43*a40);
+  a09=(a09+a40);
+  a35=(a35*a03);
+  a35=(a35*a17);
+  a40=(a35*a05);
+  a48=(a40*a19);
+  a09=(a09-a48);
+  a31=(a31*a03);
+  a31=(a31*a18);
+  a18=(a31*a34);
+  a09=(a09-a18);
+  a06=(a43*a06);
+  a09=(a09-a06);
+  a22=(a22*a46);
+  a09=(a09-a22);
+  a09=(a00*a09);
+  a25=(a25*a14);
+  a25=(a25*a21);
+  a25=(a25*a03);
+  a25=(a25*a17);
+  a17=(a25*a05);
+  a03=(a17*a19);
+  a03=(a03/a02);
+  a18=(a18/a02);
+  a03=(a03-a18);
+  a06=(a06/a02);
+  a03=(a03-a06);
+  a03=(a03-a10);
+  a10=(a43*a13);
+  a03=(a03-a10);
+  a03=(a24*a03);
+  a09=(a09-a03);
+  a41=(a41+a09);
+  a07=(a07/a02);
+  a11=(a11/a02);
+  a07=(a07+a11);
+  a11=(a04*a13);
+  a07=(a07+a11);
+  a11=(a08*a13);
+  a07=(a07+a11);
+  a12=(a12*a07);
+  a41=(a41-a12);
+  if (res[0]!=0) res[0][0]=a41;
+  a41=(a00/a02);
+  a12=(a19*a41);
+  a25=(a25*a12);
+  a12=(a24*a19);
+  a35=(a35*a12);
+  a25=(a25-a35);
+  a05=(a05+a05);
+  a01=(a01/a02);
+  a04=(a04*a01);
+  a43=(a43*a41);
+  a04=(a04-a43);
+  a08=(a08*a01);
+  a04=(a04+a08);
+  a04=(a04+a47);
+  a04=(a04+a44);
+  a04=(a04-a45);
+  a05=(a05*a04);
+  a25=(a25+a05);
+  a05=(a19*a46);
+  a04=(a23*a05);
+  a36=(a36*a04);
+  a25=(a25+a36);
+  if (res[0]!=0) res[0][1]=a25;
+  a02=(a24/a02);
+  a02=(a27*a02);
+  a27=(a27*a00);
+  a02=(a02-a27);
+  a27=(a30*a46);
+  a28=(a28*a27);
+  a02=(a02+a28);
+  a26=(a26*a46);
+  a02=(a02-a26);
+  a16=(a16*a46);
+  a02=(a02-a16);
+  a37=(a37*a05);
+  a34=(a34*a46);
+  a32=(a32*a34);
+  a37=(a37+a32);
+  a30=(a30*a37);
+  a29=(a29*a46);
+  a13=(a13/a39);
+  a13=(a13*a42);
+  a15=(a15*a13);
+  a29=(a29-a15);
+  a23=(a23*a29);
+  a30=(a30-a23);
+  a30=(a30+a09);
+  a14=(a14*a30);
+  a02=(a02+a14);
+  a02=(a19*a02);
+  a17=(a17*a41);
+  a40=(a40*a24);
+  a17=(a17-a40);
+  a38=(a38*a46);
+  a17=(a17+a38);
+  a19=(a19+a19);
+  a33=(a33*a46);
+  a41=(a31*a41);
+  a31=(a31*a24);
+  a41=(a41+a31);
+  a33=(a33-a41);
+  a19=(a19*a33);
+  a17=(a17+a19);
+  a20=(a20*a17);
+  a02=(a02-a20);
+  if (res[0]!=0) res[0][2]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f41(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_reverses:(x[7],p[12])->(g) */
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f42(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_reverses_enabled:(x[7],p[12])->(conditions) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a12=(a09*a11);
+  a13=(a03+a12);
+  a14=cos(a13);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1]? arg[1][8] : 0;
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a03=sin(a03);
+  a18=(a18*a03);
+  a19=arg[1]? arg[1][6] : 0;
+  a20=(a09*a19);
+  a21=arg[1]? arg[1][9] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a13=sin(a13);
+  a20=(a20*a13);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a23=(a09*a20);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a18=(a18-a23);
+  a23=(a09*a06);
+  a24=(a23*a15);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a25=cos(a12);
+  a24=(a24*a25);
+  a18=(a18+a24);
+  a24=casadi_sq(a09);
+  a24=(a24*a06);
+  a26=(a24*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a12=sin(a12);
+  a26=(a26*a12);
+  a10=cos(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=2.;
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0]? arg[0][5] : 0;
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1]? arg[1][5] : 0;
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-2.;
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a25);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a25=(a00*a13);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a25=(a25-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a25=(a25-a19);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a11=(a23*a14);
+  a25=(a25+a11);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a22=(a24*a13);
+  a22=(a22*a27);
+  a25=(a25+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a13);
+  a26=(a26*a10);
+  a25=(a25+a26);
+  a05=(a05-a25);
+  a02=(a02*a03);
+  a08=(a08*a13);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a23=(a23*a13);
+  a01=(a01+a23);
+  a24=(a24*a27);
+  a24=(a24*a14);
+  a01=(a01-a24);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=(a02/a01);
+  a05=(a05+a02);
+  if (res[0]!=0) res[0][0]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f43(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_reverses_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_reverses_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_reverses_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_reverses_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_reverses_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_reverses_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f44(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_sticks:(x[7],p[12])->(g) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f45(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_sticks_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_sticks_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_sticks_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_sticks_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_sticks_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_sticks_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_sticks_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_sticks_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_sticks_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_sticks_enabled:(x[7],p[12])->(conditions[2]) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a12=(a09*a11);
+  a13=(a03+a12);
+  a14=cos(a13);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1]? arg[1][8] : 0;
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a03=sin(a03);
+  a18=(a18*a03);
+  a19=arg[1]? arg[1][6] : 0;
+  a20=(a09*a19);
+  a21=arg[1]? arg[1][9] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a13=sin(a13);
+  a20=(a20*a13);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a23=(a09*a20);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a18=(a18-a23);
+  a23=(a09*a06);
+  a24=(a23*a15);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a25=cos(a12);
+  a24=(a24*a25);
+  a18=(a18+a24);
+  a24=casadi_sq(a09);
+  a24=(a24*a06);
+  a26=(a24*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a12=sin(a12);
+  a26=(a26*a12);
+  a10=cos(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=2.;
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0]? arg[0][5] : 0;
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1]? arg[1][5] : 0;
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-2.;
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a25);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a25=(a00*a13);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a25=(a25-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a25=(a25-a19);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a11=(a23*a14);
+  a25=(a25+a11);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a22=(a24*a13);
+  a22=(a22*a27);
+  a25=(a25+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a13);
+  a26=(a26*a10);
+  a25=(a25+a26);
+  a05=(a05-a25);
+  a02=(a02*a03);
+  a08=(a08*a13);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a23=(a23*a13);
+  a01=(a01+a23);
+  a24=(a24*a27);
+  a24=(a24*a14);
+  a01=(a01-a24);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=(a02/a01);
+  a01=(a05+a02);
+  a01=(-a01);
+  if (res[0]!=0) res[0][0]=a01;
+  a02=(a02-a05);
+  if (res[0]!=0) res[0][1]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f46(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_sticks_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_sticks_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_sticks_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_sticks_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_sticks_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_sticks_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_sticks_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_sticks_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_sticks_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_sticks_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f47(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_stops_inconsistently:(x[7],p[12])->(g) */
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f48(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_stops_inconsistently_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_stops_inconsistently_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_stops_inconsistently_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_stops_inconsistently_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_stops_inconsistently_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_stops_inconsistently_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_stops_inconsistently_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_stops_inconsistently_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_stops_inconsistently_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_stops_inconsistently_enabled:(x[7],p[12])->(conditions[2]) */
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a12=(a09*a11);
+  a13=(a03+a12);
+  a14=cos(a13);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1]? arg[1][8] : 0;
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a03=sin(a03);
+  a18=(a18*a03);
+  a19=arg[1]? arg[1][6] : 0;
+  a20=(a09*a19);
+  a21=arg[1]? arg[1][9] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a13=sin(a13);
+  a20=(a20*a13);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a23=(a09*a20);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a18=(a18-a23);
+  a23=(a09*a06);
+  a24=(a23*a15);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a25=cos(a12);
+  a24=(a24*a25);
+  a18=(a18+a24);
+  a24=casadi_sq(a09);
+  a24=(a24*a06);
+  a26=(a24*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a12=sin(a12);
+  a26=(a26*a12);
+  a10=cos(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=2.;
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0]? arg[0][5] : 0;
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1]? arg[1][5] : 0;
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-2.;
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a25);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a25=(a00*a13);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a25=(a25-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a25=(a25-a19);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a11=(a23*a14);
+  a25=(a25+a11);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a22=(a24*a13);
+  a22=(a22*a27);
+  a25=(a25+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a13);
+  a26=(a26*a10);
+  a25=(a25+a26);
+  a05=(a05-a25);
+  a02=(a02*a03);
+  a08=(a08*a13);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a23=(a23*a13);
+  a01=(a01+a23);
+  a24=(a24*a27);
+  a24=(a24*a14);
+  a01=(a01-a24);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=(a02/a01);
+  a01=(a05+a02);
+  a01=(-a01);
+  a02=(a02-a05);
+  a02=casadi_fmin(a01,a02);
+  a02=(-a02);
+  if (res[0]!=0) res[0][0]=a02;
+  if (res[0]!=0) res[0][1]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f49(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_stops_inconsistently_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_stops_inconsistently_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_stops_inconsistently_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_stops_inconsistently_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_stops_inconsistently_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_stops_inconsistently_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_stops_inconsistently_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_stops_inconsistently_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_stops_inconsistently_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f50(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_stops_inconsistently_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_stops_inconsistently_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_stops_inconsistently_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_stops_inconsistently_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_stops_inconsistently_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_stops_inconsistently_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_stops_inconsistently_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_stops_inconsistently_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_stops_inconsistently_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_begins:(x[7],p[12])->(g) */
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a12=(a09*a11);
+  a13=(a03+a12);
+  a14=cos(a13);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1]? arg[1][8] : 0;
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a03=sin(a03);
+  a18=(a18*a03);
+  a19=arg[1]? arg[1][6] : 0;
+  a20=(a09*a19);
+  a21=arg[1]? arg[1][9] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a13=sin(a13);
+  a20=(a20*a13);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a23=(a09*a20);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a18=(a18-a23);
+  a23=(a09*a06);
+  a24=(a23*a15);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a25=cos(a12);
+  a24=(a24*a25);
+  a18=(a18+a24);
+  a24=casadi_sq(a09);
+  a24=(a24*a06);
+  a26=(a24*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a12=sin(a12);
+  a26=(a26*a12);
+  a10=cos(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=2.;
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0]? arg[0][5] : 0;
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1]? arg[1][5] : 0;
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-2.;
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a25);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a25=(a00*a13);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a25=(a25-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a25=(a25-a19);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a11=(a23*a14);
+  a25=(a25+a11);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a22=(a24*a13);
+  a22=(a22*a27);
+  a25=(a25+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a13);
+  a26=(a26*a10);
+  a25=(a25+a26);
+  a05=(a05-a25);
+  a02=(a02*a03);
+  a08=(a08*a13);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a23=(a23*a13);
+  a01=(a01+a23);
+  a24=(a24*a27);
+  a24=(a24*a14);
+  a01=(a01-a24);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=(a02/a01);
+  a05=(a05+a02);
+  if (res[0]!=0) res[0][0]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f51(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_begins_enabled:(x[7],p[12])->(conditions) */
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[1]? arg[1][11] : 0;
+  a0=(1./a0);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f52(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_begins_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_begins_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_begins_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_begins_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_begins_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_begins_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_begins_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_begins_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_begins_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_begins_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=cos(a00);
+  a02=arg[1]? arg[1][2] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02*a03);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=arg[1]? arg[1][8] : 0;
+  a07=(a05*a06);
+  a08=arg[1]? arg[1][0] : 0;
+  a07=(a07*a08);
+  a09=sin(a00);
+  a10=(a07*a09);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[1]? arg[1][6] : 0;
+  a13=(a11*a12);
+  a14=arg[1]? arg[1][9] : 0;
+  a15=casadi_sq(a14);
+  a13=(a13*a15);
+  a16=arg[0]? arg[0][6] : 0;
+  a17=sin(a16);
+  a18=(a13*a17);
+  a10=(a10-a18);
+  a18=arg[1]? arg[1][4] : 0;
+  a19=(a18*a06);
+  a19=(a19*a03);
+  a20=(a11*a17);
+  a00=(a00+a20);
+  a21=sin(a00);
+  a22=(a19*a21);
+  a10=(a10-a22);
+  a06=(a06*a02);
+  a06=(a06*a03);
+  a22=(a06*a09);
+  a10=(a10+a22);
+  a22=casadi_sq(a18);
+  a23=(a11*a22);
+  a23=(a23*a03);
+  a23=(a23*a15);
+  a24=(a23*a17);
+  a10=(a10-a24);
+  a24=(a11*a18);
+  a25=(a24*a02);
+  a25=(a25*a03);
+  a25=(a25*a15);
+  a26=(a25*a17);
+  a27=cos(a20);
+  a28=(a26*a27);
+  a10=(a10+a28);
+  a28=casadi_sq(a11);
+  a28=(a28*a18);
+  a29=(a28*a02);
+  a29=(a29*a03);
+  a29=(a29*a15);
+  a20=sin(a20);
+  a30=(a29*a20);
+  a16=cos(a16);
+  a31=casadi_sq(a16);
+  a32=(a30*a31);
+  a10=(a10+a32);
+  a32=2.;
+  a32=(a32*a11);
+  a32=(a32*a18);
+  a33=(a32*a02);
+  a33=(a33*a03);
+  a33=(a33*a14);
+  a34=arg[0]? arg[0][5] : 0;
+  a35=(a33*a34);
+  a36=(a35*a20);
+  a37=(a36*a16);
+  a10=(a10+a37);
+  a37=arg[1]? arg[1][5] : 0;
+  a37=(a37+a12);
+  a12=casadi_sq(a05);
+  a12=(a12*a08);
+  a37=(a37+a12);
+  a22=(a22*a03);
+  a37=(a37+a22);
+  a22=casadi_sq(a02);
+  a22=(a22*a03);
+  a37=(a37+a22);
+  a22=-2.;
+  a12=(a22*a18);
+  a12=(a12*a02);
+  a12=(a12*a03);
+  a02=(a12*a27);
+  a37=(a37+a02);
+  a10=(a10/a37);
+  a02=arg[1]? arg[1][11] : 0;
+  a38=(a10/a02);
+  a39=(a04*a38);
+  a05=(a05*a08);
+  a08=(a05*a38);
+  a39=(a39+a08);
+  a08=casadi_sq(a34);
+  a40=(a04*a08);
+  a39=(a39+a40);
+  a41=(a05*a08);
+  a39=(a39+a41);
+  a42=(a05*a09);
+  a43=(a18*a03);
+  a44=(a43*a21);
+  a45=(a42-a44);
+  a46=(a04*a09);
+  a45=(a45+a46);
+  a45=(a45/a02);
+  a47=(a05*a01);
+  a00=cos(a00);
+  a48=(a43*a00);
+  a47=(a47-a48);
+  a48=(a04*a01);
+  a47=(a47+a48);
+  a45=(a45+a47);
+  a47=(a45/a37);
+  a06=(a06*a47);
+  a39=(a39+a06);
+  a07=(a07*a47);
+  a39=(a39+a07);
+  a39=(a01*a39);
+  a24=(a24*a03);
+  a24=(a24*a15);
+  a07=(a24*a17);
+  a06=(a07/a02);
+  a38=(a43*a38);
+  a06=(a06+a38);
+  a32=(a32*a03);
+  a32=(a32*a14);
+  a38=(a32*a34);
+  a48=(a38*a16);
+  a06=(a06+a48);
+  a28=(a28*a03);
+  a28=(a28*a15);
+  a15=(a28*a31);
+  a06=(a06+a15);
+  a08=(a43*a08);
+  a06=(a06+a08);
+  a19=(a19*a47);
+  a06=(a06+a19);
+  a06=(a00*a06);
+  a15=(a15/a02);
+  a22=(a22*a11);
+  a22=(a22*a18);
+  a22=(a22*a03);
+  a22=(a22*a14);
+  a14=(a22*a34);
+  a03=(a14*a16);
+  a03=(a03/a02);
+  a15=(a15-a03);
+  a08=(a08/a02);
+  a15=(a15+a08);
+  a15=(a15-a07);
+  a07=(a43*a10);
+  a15=(a15-a07);
+  a15=(a21*a15);
+  a06=(a06+a15);
+  a39=(a39-a06);
+  a15=(a04*a10);
+  a40=(a40/a02);
+  a41=(a41/a02);
+  a40=(a40+a41);
+  a15=(a15-a40);
+  a40=(a05*a10);
+  a15=(a15+a40);
+  a09=(a09*a15);
+  a39=(a39-a09);
+  if (res[0]!=0) res[0][0]=a39;
+  a34=(a34+a34);
+  a39=(a00/a02);
+  a43=(a43*a39);
+  a01=(a01/a02);
+  a04=(a04*a01);
+  a43=(a43-a04);
+  a05=(a05*a01);
+  a43=(a43-a05);
+  a43=(a43+a46);
+  a43=(a43+a42);
+  a43=(a43-a44);
+  a34=(a34*a43);
+  a43=(a16*a39);
+  a22=(a22*a43);
+  a43=(a21*a16);
+  a32=(a32*a43);
+  a22=(a22+a32);
+  a34=(a34-a22);
+  a22=(a16*a47);
+  a32=(a20*a22);
+  a33=(a33*a32);
+  a34=(a34+a33);
+  if (res[0]!=0) res[0][1]=a34;
+  a34=(a27*a47);
+  a25=(a25*a34);
+  a02=(a21/a02);
+  a02=(a24*a02);
+  a24=(a24*a00);
+  a02=(a02+a24);
+  a25=(a25-a02);
+  a23=(a23*a47);
+  a25=(a25-a23);
+  a13=(a13*a47);
+  a25=(a25-a13);
+  a35=(a35*a22);
+  a31=(a31*a47);
+  a29=(a29*a31);
+  a35=(a35+a29);
+  a27=(a27*a35);
+  a26=(a26*a47);
+  a10=(a10/a37);
+  a10=(a10*a45);
+  a12=(a12*a10);
+  a26=(a26-a12);
+  a20=(a20*a26);
+  a27=(a27-a20);
+  a27=(a27-a06);
+  a11=(a11*a27);
+  a25=(a25+a11);
+  a25=(a16*a25);
+  a36=(a36*a47);
+  a14=(a14*a39);
+  a38=(a38*a21);
+  a14=(a14+a38);
+  a36=(a36-a14);
+  a16=(a16+a16);
+  a39=(a28*a39);
+  a28=(a28*a21);
+  a39=(a39-a28);
+  a30=(a30*a47);
+  a39=(a39+a30);
+  a16=(a16*a39);
+  a36=(a36+a16);
+  a17=(a17*a36);
+  a25=(a25-a17);
+  if (res[0]!=0) res[0][2]=a25;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f53(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_reverses:(x[7],p[12])->(g) */
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f54(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_reverses_enabled:(x[7],p[12])->(conditions) */
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a12=(a09*a11);
+  a13=(a03+a12);
+  a14=cos(a13);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1]? arg[1][8] : 0;
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a03=sin(a03);
+  a18=(a18*a03);
+  a19=arg[1]? arg[1][6] : 0;
+  a20=(a09*a19);
+  a21=arg[1]? arg[1][9] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a13=sin(a13);
+  a20=(a20*a13);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a23=(a09*a20);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a18=(a18-a23);
+  a23=(a09*a06);
+  a24=(a23*a15);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a25=cos(a12);
+  a24=(a24*a25);
+  a18=(a18+a24);
+  a24=casadi_sq(a09);
+  a24=(a24*a06);
+  a26=(a24*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a12=sin(a12);
+  a26=(a26*a12);
+  a10=cos(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=2.;
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0]? arg[0][5] : 0;
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1]? arg[1][5] : 0;
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-2.;
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a25);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a25=(a00*a13);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a25=(a25-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a25=(a25-a19);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a11=(a23*a14);
+  a25=(a25+a11);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a22=(a24*a13);
+  a22=(a22*a27);
+  a25=(a25+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a13);
+  a26=(a26*a10);
+  a25=(a25+a26);
+  a05=(a05-a25);
+  a02=(a02*a03);
+  a08=(a08*a13);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a23=(a23*a13);
+  a01=(a01+a23);
+  a24=(a24*a27);
+  a24=(a24*a14);
+  a01=(a01-a24);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=(a02/a01);
+  a05=(a05-a02);
+  if (res[0]!=0) res[0][0]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f55(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_reverses_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_reverses_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_reverses_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_reverses_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_reverses_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_reverses_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f56(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_sticks:(x[7],p[12])->(g) */
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f57(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_sticks_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_sticks_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_sticks_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_sticks_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_sticks_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_sticks_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_sticks_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_sticks_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_sticks_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_sticks_enabled:(x[7],p[12])->(conditions[2]) */
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a12=(a09*a11);
+  a13=(a03+a12);
+  a14=cos(a13);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1]? arg[1][8] : 0;
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a03=sin(a03);
+  a18=(a18*a03);
+  a19=arg[1]? arg[1][6] : 0;
+  a20=(a09*a19);
+  a21=arg[1]? arg[1][9] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a13=sin(a13);
+  a20=(a20*a13);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a23=(a09*a20);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a18=(a18-a23);
+  a23=(a09*a06);
+  a24=(a23*a15);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a25=cos(a12);
+  a24=(a24*a25);
+  a18=(a18+a24);
+  a24=casadi_sq(a09);
+  a24=(a24*a06);
+  a26=(a24*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a12=sin(a12);
+  a26=(a26*a12);
+  a10=cos(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=2.;
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0]? arg[0][5] : 0;
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1]? arg[1][5] : 0;
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-2.;
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a25);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a25=(a00*a13);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a25=(a25-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a25=(a25-a19);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a11=(a23*a14);
+  a25=(a25+a11);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a22=(a24*a13);
+  a22=(a22*a27);
+  a25=(a25+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a13);
+  a26=(a26*a10);
+  a25=(a25+a26);
+  a05=(a05-a25);
+  a02=(a02*a03);
+  a08=(a08*a13);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a23=(a23*a13);
+  a01=(a01+a23);
+  a24=(a24*a27);
+  a24=(a24*a14);
+  a01=(a01-a24);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=(a02/a01);
+  a01=(a05+a02);
+  a01=(-a01);
+  if (res[0]!=0) res[0][0]=a01;
+  a02=(a02-a05);
+  if (res[0]!=0) res[0][1]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f58(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_sticks_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_sticks_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_sticks_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_sticks_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_sticks_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_sticks_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_sticks_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_sticks_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_sticks_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_sticks_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f59(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_stops_inconsistently:(x[7],p[12])->(g) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f60(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_stops_inconsistently_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_stops_inconsistently_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_stops_inconsistently_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_stops_inconsistently_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_stops_inconsistently_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_stops_inconsistently_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_stops_inconsistently_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_stops_inconsistently_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_stops_inconsistently_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_stops_inconsistently_enabled:(x[7],p[12])->(conditions[2]) */
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a12=(a09*a11);
+  a13=(a03+a12);
+  a14=cos(a13);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1]? arg[1][8] : 0;
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a03=sin(a03);
+  a18=(a18*a03);
+  a19=arg[1]? arg[1][6] : 0;
+  a20=(a09*a19);
+  a21=arg[1]? arg[1][9] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a13=sin(a13);
+  a20=(a20*a13);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a23=(a09*a20);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a18=(a18-a23);
+  a23=(a09*a06);
+  a24=(a23*a15);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a25=cos(a12);
+  a24=(a24*a25);
+  a18=(a18+a24);
+  a24=casadi_sq(a09);
+  a24=(a24*a06);
+  a26=(a24*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a12=sin(a12);
+  a26=(a26*a12);
+  a10=cos(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=2.;
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0]? arg[0][5] : 0;
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1]? arg[1][5] : 0;
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-2.;
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a25);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a25=(a00*a13);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a25=(a25-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a25=(a25-a19);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a11=(a23*a14);
+  a25=(a25+a11);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a22=(a24*a13);
+  a22=(a22*a27);
+  a25=(a25+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a13);
+  a26=(a26*a10);
+  a25=(a25+a26);
+  a05=(a05-a25);
+  a02=(a02*a03);
+  a08=(a08*a13);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a23=(a23*a13);
+  a01=(a01+a23);
+  a24=(a24*a27);
+  a24=(a24*a14);
+  a01=(a01-a24);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=(a02/a01);
+  a01=(a05+a02);
+  a01=(-a01);
+  a02=(a02-a05);
+  a01=casadi_fmin(a01,a02);
+  a01=(-a01);
+  if (res[0]!=0) res[0][0]=a01;
+  if (res[0]!=0) res[0][1]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f61(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_stops_inconsistently_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_stops_inconsistently_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_stops_inconsistently_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_stops_inconsistently_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_stops_inconsistently_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_stops_inconsistently_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_stops_inconsistently_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_stops_inconsistently_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_stops_inconsistently_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f62(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_stops_inconsistently_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_stops_inconsistently_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_stops_inconsistently_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_stops_inconsistently_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_stops_inconsistently_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_stops_inconsistently_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_stops_inconsistently_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_stops_inconsistently_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_stops_inconsistently_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_params_to_groups:(p[12])->(groups[9]) */
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3684,11 +11828,13 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a3=(a3/a4);
   a3=(a3/a1);
   if (res[0]!=0) res[0][7]=a3;
+  a3=arg[0]? arg[0][11] : 0;
+  if (res[0]!=0) res[0][8]=a3;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f63(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups_alloc_mem(void) {
@@ -3751,7 +11897,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_params_to_groups_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_params_to_groups_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -3772,8 +11918,8 @@ CASADI_SYMBOL_EXPORT int dsac_params_to_groups_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_reset_impact:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3869,7 +12015,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f64(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_alloc_mem(void) {
@@ -3955,8 +12101,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_reset_impact_jac:(x[7],p[11])->(dxplus_dx[7x7,9nz]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_jac:(x[7],p[12])->(dxplus_dx[7x7,9nz]) */
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4101,7 +12247,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f65(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_alloc_mem(void) {
@@ -4166,7 +12312,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_jac_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -4187,8 +12333,2654 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_reset_motor_phase:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_neg:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=1.;
+  a05=casadi_sq(a03);
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=(a05*a01);
+  a07=cos(a00);
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a09*a02);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a13=sin(a12);
+  a11=(a11*a13);
+  a13=(a00+a11);
+  a14=cos(a13);
+  a14=(a10*a14);
+  a08=(a08-a14);
+  a14=arg[1]? arg[1][2] : 0;
+  a15=(a14*a02);
+  a07=(a15*a07);
+  a08=(a08+a07);
+  a07=casadi_sq(a08);
+  a04=(a04+a07);
+  a04=sqrt(a04);
+  a07=(a03/a04);
+  a16=arg[0]? arg[0][5] : 0;
+  a17=(a16*a08);
+  a18=arg[0]? arg[0][3] : 0;
+  a19=(a18*a03);
+  a17=(a17+a19);
+  a19=(a07*a17);
+  a20=(a08/a04);
+  a21=arg[1]? arg[1][5] : 0;
+  a22=arg[1]? arg[1][6] : 0;
+  a21=(a21+a22);
+  a05=casadi_sq(a05);
+  a05=(a05*a01);
+  a21=(a21+a05);
+  a05=casadi_sq(a09);
+  a05=(a05*a02);
+  a21=(a21+a05);
+  a05=casadi_sq(a14);
+  a05=(a05*a02);
+  a21=(a21+a05);
+  a05=-2.;
+  a05=(a05*a09);
+  a05=(a05*a14);
+  a05=(a05*a02);
+  a11=cos(a11);
+  a05=(a05*a11);
+  a21=(a21+a05);
+  a05=(a16*a21);
+  a18=(a18*a08);
+  a05=(a05+a18);
+  a18=arg[0]? arg[0][4] : 0;
+  a00=sin(a00);
+  a06=(a06*a00);
+  a13=sin(a13);
+  a10=(a10*a13);
+  a06=(a06-a10);
+  a15=(a15*a00);
+  a06=(a06+a15);
+  a15=(a18*a06);
+  a05=(a05+a15);
+  a15=(a20*a05);
+  a19=(a19+a15);
+  a15=(a08*a07);
+  a00=(a21*a20);
+  a15=(a15+a00);
+  a00=(a15*a07);
+  a08=(a08-a00);
+  a00=-1.;
+  a10=casadi_sq(a07);
+  a10=(a00+a10);
+  a00=(a00/a04);
+  a13=(a07*a00);
+  a11=casadi_sq(a13);
+  a02=casadi_sq(a10);
+  a11=(a11+a02);
+  a02=arg[1]? arg[1][11] : 0;
+  a14=casadi_sq(a02);
+  a11=(a11+a14);
+  a14=(a07*a20);
+  a09=casadi_sq(a14);
+  a11=(a11+a09);
+  a11=sqrt(a11);
+  a10=(a10/a11);
+  a09=(a08*a10);
+  a01=(a15*a00);
+  a13=(a13/a11);
+  a22=(a01*a13);
+  a09=(a09-a22);
+  a02=(a02/a11);
+  a22=(a06*a02);
+  a09=(a09+a22);
+  a22=(a15*a20);
+  a21=(a21-a22);
+  a14=(a14/a11);
+  a22=(a21*a14);
+  a09=(a09+a22);
+  a22=(a09*a10);
+  a08=(a08-a22);
+  a22=(a09*a13);
+  a01=(a01+a22);
+  a22=(a06*a20);
+  a00=(a22*a00);
+  a23=(a03*a02);
+  a24=(a00*a13);
+  a25=(a22*a07);
+  a26=(a25*a10);
+  a24=(a24+a26);
+  a23=(a23-a24);
+  a20=(a22*a20);
+  a20=(a06-a20);
+  a24=(a20*a14);
+  a23=(a23+a24);
+  a13=(a23*a13);
+  a00=(a00+a13);
+  a13=casadi_sq(a00);
+  a24=(a23*a10);
+  a25=(a25+a24);
+  a24=casadi_sq(a25);
+  a13=(a13+a24);
+  a24=(a23*a02);
+  a24=(a03-a24);
+  a26=casadi_sq(a24);
+  a13=(a13+a26);
+  a26=(a23*a14);
+  a20=(a20-a26);
+  a26=casadi_sq(a20);
+  a13=(a13+a26);
+  a13=sqrt(a13);
+  a00=(a00/a13);
+  a26=(a01*a00);
+  a25=(a25/a13);
+  a27=(a08*a25);
+  a26=(a26-a27);
+  a27=(a09*a02);
+  a27=(a06-a27);
+  a24=(a24/a13);
+  a28=(a27*a24);
+  a26=(a26+a28);
+  a28=(a09*a14);
+  a21=(a21-a28);
+  a20=(a20/a13);
+  a28=(a21*a20);
+  a26=(a26+a28);
+  a28=(a26*a25);
+  a08=(a08+a28);
+  a00=(a26*a00);
+  a00=(a00-a01);
+  a00=casadi_sq(a00);
+  a01=casadi_sq(a08);
+  a00=(a00+a01);
+  a01=(a26*a24);
+  a27=(a27-a01);
+  a01=casadi_sq(a27);
+  a00=(a00+a01);
+  a01=(a26*a20);
+  a21=(a21-a01);
+  a01=casadi_sq(a21);
+  a00=(a00+a01);
+  a00=sqrt(a00);
+  a08=(a08/a00);
+  a08=(a08*a17);
+  a27=(a27/a00);
+  a16=(a16*a06);
+  a18=(a18*a03);
+  a16=(a16+a18);
+  a27=(a27*a16);
+  a08=(a08+a27);
+  a21=(a21/a00);
+  a21=(a21*a05);
+  a08=(a08+a21);
+  a08=(a08/a00);
+  a15=(a15*a08);
+  a19=(a19-a15);
+  a24=(a24*a16);
+  a25=(a25*a17);
+  a24=(a24-a25);
+  a20=(a20*a05);
+  a24=(a24+a20);
+  a26=(a26*a08);
+  a24=(a24-a26);
+  a24=(a24/a13);
+  a22=(a22*a24);
+  a19=(a19-a22);
+  a10=(a10*a17);
+  a02=(a02*a16);
+  a10=(a10+a02);
+  a14=(a14*a05);
+  a10=(a10+a14);
+  a09=(a09*a08);
+  a10=(a10-a09);
+  a23=(a23*a24);
+  a10=(a10-a23);
+  a10=(a10/a11);
+  a07=(a07*a10);
+  a19=(a19+a07);
+  a19=(a19/a04);
+  a19=(-a19);
+  if (res[0]!=0) res[0][3]=a19;
+  if (res[0]!=0) res[0][4]=a24;
+  a08=(-a08);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=3.1415926535897931e+00;
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f66(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_neg_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  a000=-1.;
+  if (res[0]!=0) res[0][0]=a000;
+  a001=1.;
+  if (res[0]!=0) res[0][1]=a001;
+  if (res[0]!=0) res[0][2]=a000;
+  a002=arg[1]? arg[1][0] : 0;
+  a003=arg[1]? arg[1][1] : 0;
+  a004=(a002+a003);
+  a005=casadi_sq(a004);
+  a005=(a001+a005);
+  a006=arg[1]? arg[1][3] : 0;
+  a007=(a006*a002);
+  a008=arg[0]? arg[0][2] : 0;
+  a009=cos(a008);
+  a010=(a007*a009);
+  a011=arg[1]? arg[1][4] : 0;
+  a012=(a011*a003);
+  a013=arg[1]? arg[1][10] : 0;
+  a014=arg[0]? arg[0][6] : 0;
+  a015=sin(a014);
+  a015=(a013*a015);
+  a016=(a008+a015);
+  a017=cos(a016);
+  a018=(a012*a017);
+  a010=(a010-a018);
+  a018=arg[1]? arg[1][2] : 0;
+  a019=(a018*a003);
+  a009=(a019*a009);
+  a010=(a010+a009);
+  a009=casadi_sq(a010);
+  a005=(a005+a009);
+  a005=sqrt(a005);
+  a009=(a004/a005);
+  a020=arg[0]? arg[0][5] : 0;
+  a016=sin(a016);
+  a021=(a012*a016);
+  a008=sin(a008);
+  a007=(a007*a008);
+  a022=(a021-a007);
+  a019=(a019*a008);
+  a022=(a022-a019);
+  a008=(a020*a022);
+  a023=(a009*a008);
+  a024=(a020*a010);
+  a025=arg[0]? arg[0][3] : 0;
+  a026=(a025*a004);
+  a026=(a024+a026);
+  a027=(a009/a005);
+  a028=(a010+a010);
+  a029=(a028*a022);
+  a030=(a005+a005);
+  a029=(a029/a030);
+  a031=(a027*a029);
+  a032=(a026*a031);
+  a023=(a023-a032);
+  a032=arg[1]? arg[1][5] : 0;
+  a033=arg[1]? arg[1][6] : 0;
+  a032=(a032+a033);
+  a006=casadi_sq(a006);
+  a006=(a006*a002);
+  a032=(a032+a006);
+  a006=casadi_sq(a011);
+  a006=(a006*a003);
+  a032=(a032+a006);
+  a006=casadi_sq(a018);
+  a006=(a006*a003);
+  a032=(a032+a006);
+  a006=-2.;
+  a006=(a006*a011);
+  a006=(a006*a018);
+  a006=(a006*a003);
+  a003=cos(a015);
+  a003=(a006*a003);
+  a032=(a032+a003);
+  a003=(a020*a032);
+  a018=(a025*a010);
+  a003=(a003+a018);
+  a018=arg[0]? arg[0][4] : 0;
+  a007=(a007-a021);
+  a007=(a007+a019);
+  a019=(a018*a007);
+  a003=(a003+a019);
+  a019=(a022/a005);
+  a021=(a010/a005);
+  a011=(a021/a005);
+  a002=(a011*a029);
+  a019=(a019-a002);
+  a002=(a003*a019);
+  a033=(a025*a022);
+  a034=(a018*a010);
+  a033=(a033+a034);
+  a034=(a021*a033);
+  a002=(a002+a034);
+  a023=(a023+a002);
+  a002=(a010*a009);
+  a034=(a032*a021);
+  a002=(a002+a034);
+  a034=(a002*a009);
+  a034=(a010-a034);
+  a035=casadi_sq(a009);
+  a035=(a000+a035);
+  a000=(a000/a005);
+  a036=(a009*a000);
+  a037=casadi_sq(a036);
+  a038=casadi_sq(a035);
+  a037=(a037+a038);
+  a038=arg[1]? arg[1][11] : 0;
+  a039=casadi_sq(a038);
+  a037=(a037+a039);
+  a039=(a009*a021);
+  a040=casadi_sq(a039);
+  a037=(a037+a040);
+  a037=sqrt(a037);
+  a040=(a035/a037);
+  a041=(a034*a040);
+  a042=(a002*a000);
+  a043=(a036/a037);
+  a044=(a042*a043);
+  a041=(a041-a044);
+  a038=(a038/a037);
+  a044=(a007*a038);
+  a041=(a041+a044);
+  a044=(a002*a021);
+  a044=(a032-a044);
+  a045=(a039/a037);
+  a046=(a044*a045);
+  a041=(a041+a046);
+  a046=(a041*a040);
+  a046=(a034-a046);
+  a047=(a041*a043);
+  a047=(a042+a047);
+  a048=(a007*a021);
+  a049=(a048*a000);
+  a050=(a004*a038);
+  a051=(a049*a043);
+  a052=(a048*a009);
+  a053=(a052*a040);
+  a051=(a051+a053);
+  a050=(a050-a051);
+  a051=(a048*a021);
+  a051=(a007-a051);
+  a053=(a051*a045);
+  a050=(a050+a053);
+  a053=(a050*a043);
+  a053=(a049+a053);
+  a054=casadi_sq(a053);
+  a055=(a050*a040);
+  a055=(a052+a055);
+  a056=casadi_sq(a055);
+  a054=(a054+a056);
+  a056=(a050*a038);
+  a056=(a004-a056);
+  a057=casadi_sq(a056);
+  a054=(a054+a057);
+  a057=(a050*a045);
+  a057=(a051-a057);
+  a058=casadi_sq(a057);
+  a054=(a054+a058);
+  a054=sqrt(a054);
+  a058=(a053/a054);
+  a059=(a047*a058);
+  a060=(a055/a054);
+  a061=(a046*a060);
+  a059=(a059-a061);
+  a061=(a041*a038);
+  a061=(a007-a061);
+  a062=(a056/a054);
+  a063=(a061*a062);
+  a059=(a059+a063);
+  a063=(a041*a045);
+  a063=(a044-a063);
+  a064=(a057/a054);
+  a065=(a063*a064);
+  a059=(a059+a065);
+  a065=(a059*a060);
+  a065=(a046+a065);
+  a066=(a059*a058);
+  a066=(a066-a047);
+  a067=casadi_sq(a066);
+  a068=casadi_sq(a065);
+  a067=(a067+a068);
+  a068=(a059*a062);
+  a068=(a061-a068);
+  a069=casadi_sq(a068);
+  a067=(a067+a069);
+  a069=(a059*a064);
+  a069=(a063-a069);
+  a070=casadi_sq(a069);
+  a067=(a067+a070);
+  a067=sqrt(a067);
+  a070=(a065/a067);
+  a071=(a070*a026);
+  a072=(a068/a067);
+  a073=(a020*a007);
+  a074=(a018*a004);
+  a073=(a073+a074);
+  a074=(a072*a073);
+  a071=(a071+a074);
+  a074=(a069/a067);
+  a075=(a074*a003);
+  a071=(a071+a075);
+  a071=(a071/a067);
+  a075=(a009*a022);
+  a076=(a010*a031);
+  a075=(a075-a076);
+  a076=(a032*a019);
+  a075=(a075+a076);
+  a076=(a071*a075);
+  a077=(a009*a075);
+  a078=(a002*a031);
+  a077=(a077-a078);
+  a022=(a022-a077);
+  a077=(a040*a022);
+  a078=(a009+a009);
+  a079=(a078*a031);
+  a080=(a079/a037);
+  a081=(a040/a037);
+  a039=(a039+a039);
+  a082=(a009*a019);
+  a083=(a021*a031);
+  a082=(a082-a083);
+  a083=(a039*a082);
+  a036=(a036+a036);
+  a084=(a000*a031);
+  a085=(a000/a005);
+  a086=(a085*a029);
+  a087=(a009*a086);
+  a084=(a084+a087);
+  a087=(a036*a084);
+  a035=(a035+a035);
+  a079=(a035*a079);
+  a087=(a087+a079);
+  a083=(a083-a087);
+  a087=(a037+a037);
+  a083=(a083/a087);
+  a079=(a081*a083);
+  a080=(a080+a079);
+  a079=(a034*a080);
+  a077=(a077-a079);
+  a079=(a000*a075);
+  a088=(a002*a086);
+  a079=(a079-a088);
+  a088=(a043*a079);
+  a084=(a084/a037);
+  a089=(a043/a037);
+  a090=(a089*a083);
+  a084=(a084+a090);
+  a090=(a042*a084);
+  a088=(a088-a090);
+  a077=(a077-a088);
+  a088=(a038*a010);
+  a090=(a038/a037);
+  a091=(a090*a083);
+  a092=(a007*a091);
+  a088=(a088-a092);
+  a077=(a077+a088);
+  a082=(a082/a037);
+  a088=(a045/a037);
+  a092=(a088*a083);
+  a082=(a082-a092);
+  a092=(a044*a082);
+  a075=(a021*a075);
+  a093=(a002*a019);
+  a075=(a075+a093);
+  a093=(a045*a075);
+  a092=(a092-a093);
+  a077=(a077+a092);
+  a092=(a040*a077);
+  a093=(a041*a080);
+  a092=(a092-a093);
+  a022=(a022-a092);
+  a092=(a043*a077);
+  a093=(a041*a084);
+  a092=(a092-a093);
+  a079=(a079+a092);
+  a092=(a058*a079);
+  a093=(a021*a010);
+  a094=(a007*a019);
+  a094=(a093+a094);
+  a095=(a000*a094);
+  a086=(a048*a086);
+  a095=(a095-a086);
+  a086=(a021*a094);
+  a019=(a048*a019);
+  a086=(a086+a019);
+  a086=(a010-a086);
+  a019=(a045*a086);
+  a096=(a051*a082);
+  a019=(a019+a096);
+  a096=(a004*a091);
+  a097=(a043*a095);
+  a098=(a049*a084);
+  a097=(a097-a098);
+  a098=(a009*a094);
+  a099=(a048*a031);
+  a098=(a098-a099);
+  a099=(a040*a098);
+  a100=(a052*a080);
+  a099=(a099-a100);
+  a097=(a097+a099);
+  a096=(a096+a097);
+  a019=(a019-a096);
+  a096=(a043*a019);
+  a084=(a050*a084);
+  a096=(a096-a084);
+  a095=(a095+a096);
+  a096=(a095/a054);
+  a084=(a058/a054);
+  a053=(a053+a053);
+  a095=(a053*a095);
+  a055=(a055+a055);
+  a097=(a040*a019);
+  a099=(a050*a080);
+  a097=(a097-a099);
+  a098=(a098+a097);
+  a097=(a055*a098);
+  a095=(a095+a097);
+  a056=(a056+a056);
+  a097=(a038*a019);
+  a099=(a050*a091);
+  a097=(a097-a099);
+  a099=(a056*a097);
+  a095=(a095-a099);
+  a057=(a057+a057);
+  a099=(a045*a019);
+  a100=(a050*a082);
+  a099=(a099+a100);
+  a086=(a086-a099);
+  a099=(a057*a086);
+  a095=(a095+a099);
+  a099=(a054+a054);
+  a095=(a095/a099);
+  a100=(a084*a095);
+  a096=(a096-a100);
+  a100=(a047*a096);
+  a092=(a092+a100);
+  a100=(a060*a022);
+  a098=(a098/a054);
+  a101=(a060/a054);
+  a102=(a101*a095);
+  a098=(a098-a102);
+  a102=(a046*a098);
+  a100=(a100+a102);
+  a092=(a092-a100);
+  a100=(a038*a077);
+  a102=(a041*a091);
+  a100=(a100-a102);
+  a100=(a010-a100);
+  a102=(a062*a100);
+  a097=(a097/a054);
+  a103=(a062/a054);
+  a104=(a103*a095);
+  a097=(a097+a104);
+  a104=(a061*a097);
+  a102=(a102-a104);
+  a092=(a092+a102);
+  a086=(a086/a054);
+  a102=(a064/a054);
+  a104=(a102*a095);
+  a086=(a086-a104);
+  a104=(a063*a086);
+  a105=(a045*a077);
+  a106=(a041*a082);
+  a105=(a105+a106);
+  a075=(a075+a105);
+  a105=(a064*a075);
+  a104=(a104-a105);
+  a092=(a092+a104);
+  a104=(a060*a092);
+  a105=(a059*a098);
+  a104=(a104+a105);
+  a022=(a022+a104);
+  a104=(a022/a067);
+  a105=(a070/a067);
+  a066=(a066+a066);
+  a106=(a058*a092);
+  a096=(a059*a096);
+  a106=(a106+a096);
+  a106=(a106-a079);
+  a106=(a066*a106);
+  a065=(a065+a065);
+  a022=(a065*a022);
+  a106=(a106+a022);
+  a068=(a068+a068);
+  a022=(a062*a092);
+  a079=(a059*a097);
+  a022=(a022-a079);
+  a100=(a100-a022);
+  a022=(a068*a100);
+  a106=(a106+a022);
+  a069=(a069+a069);
+  a022=(a064*a092);
+  a079=(a059*a086);
+  a022=(a022+a079);
+  a075=(a075+a022);
+  a022=(a069*a075);
+  a106=(a106-a022);
+  a022=(a067+a067);
+  a106=(a106/a022);
+  a079=(a105*a106);
+  a104=(a104-a079);
+  a104=(a026*a104);
+  a079=(a070*a008);
+  a104=(a104+a079);
+  a100=(a100/a067);
+  a079=(a072/a067);
+  a096=(a079*a106);
+  a100=(a100-a096);
+  a100=(a073*a100);
+  a096=(a072*a024);
+  a100=(a100+a096);
+  a104=(a104+a100);
+  a100=(a074*a033);
+  a075=(a075/a067);
+  a096=(a074/a067);
+  a107=(a096*a106);
+  a075=(a075+a107);
+  a075=(a003*a075);
+  a100=(a100-a075);
+  a104=(a104+a100);
+  a104=(a104/a067);
+  a100=(a071/a067);
+  a106=(a100*a106);
+  a104=(a104-a106);
+  a106=(a002*a104);
+  a076=(a076+a106);
+  a023=(a023-a076);
+  a076=(a062*a073);
+  a106=(a060*a026);
+  a076=(a076-a106);
+  a106=(a064*a003);
+  a076=(a076+a106);
+  a106=(a059*a071);
+  a076=(a076-a106);
+  a076=(a076/a054);
+  a094=(a076*a094);
+  a106=(a062*a024);
+  a097=(a073*a097);
+  a106=(a106-a097);
+  a098=(a026*a098);
+  a097=(a060*a008);
+  a098=(a098+a097);
+  a106=(a106-a098);
+  a086=(a003*a086);
+  a098=(a064*a033);
+  a086=(a086+a098);
+  a106=(a106+a086);
+  a092=(a071*a092);
+  a086=(a059*a104);
+  a092=(a092+a086);
+  a106=(a106-a092);
+  a106=(a106/a054);
+  a092=(a076/a054);
+  a095=(a092*a095);
+  a106=(a106-a095);
+  a095=(a048*a106);
+  a094=(a094+a095);
+  a023=(a023-a094);
+  a008=(a040*a008);
+  a080=(a026*a080);
+  a008=(a008-a080);
+  a024=(a038*a024);
+  a091=(a073*a091);
+  a024=(a024-a091);
+  a008=(a008+a024);
+  a082=(a003*a082);
+  a033=(a045*a033);
+  a082=(a082+a033);
+  a008=(a008+a082);
+  a077=(a071*a077);
+  a082=(a041*a104);
+  a077=(a077+a082);
+  a008=(a008-a077);
+  a019=(a076*a019);
+  a077=(a050*a106);
+  a019=(a019+a077);
+  a008=(a008-a019);
+  a008=(a008/a037);
+  a019=(a040*a026);
+  a077=(a038*a073);
+  a019=(a019+a077);
+  a077=(a045*a003);
+  a019=(a019+a077);
+  a077=(a041*a071);
+  a019=(a019-a077);
+  a077=(a050*a076);
+  a019=(a019-a077);
+  a019=(a019/a037);
+  a077=(a019/a037);
+  a083=(a077*a083);
+  a008=(a008-a083);
+  a008=(a009*a008);
+  a031=(a019*a031);
+  a008=(a008-a031);
+  a023=(a023+a008);
+  a023=(a023/a005);
+  a008=(a009*a026);
+  a031=(a021*a003);
+  a008=(a008+a031);
+  a031=(a002*a071);
+  a008=(a008-a031);
+  a031=(a048*a076);
+  a008=(a008-a031);
+  a031=(a009*a019);
+  a008=(a008+a031);
+  a008=(a008/a005);
+  a008=(a008/a005);
+  a029=(a008*a029);
+  a023=(a023-a029);
+  a023=(-a023);
+  if (res[0]!=0) res[0][3]=a023;
+  if (res[0]!=0) res[0][4]=a106;
+  a104=(-a104);
+  if (res[0]!=0) res[0][5]=a104;
+  a104=(a009*a004);
+  a104=(a104+a093);
+  a093=(a070*a004);
+  a106=(a074*a010);
+  a093=(a093+a106);
+  a093=(a093/a067);
+  a106=(a002*a093);
+  a104=(a104-a106);
+  a106=(a064*a010);
+  a023=(a060*a004);
+  a106=(a106-a023);
+  a023=(a059*a093);
+  a106=(a106-a023);
+  a106=(a106/a054);
+  a023=(a048*a106);
+  a104=(a104-a023);
+  a023=(a040*a004);
+  a029=(a045*a010);
+  a023=(a023+a029);
+  a029=(a041*a093);
+  a023=(a023-a029);
+  a029=(a050*a106);
+  a023=(a023-a029);
+  a023=(a023/a037);
+  a023=(a009*a023);
+  a104=(a104+a023);
+  a104=(a104/a005);
+  a104=(-a104);
+  if (res[0]!=0) res[0][6]=a104;
+  if (res[0]!=0) res[0][7]=a106;
+  a093=(-a093);
+  if (res[0]!=0) res[0][8]=a093;
+  a093=(a021*a007);
+  a106=(a072*a004);
+  a104=(a074*a007);
+  a106=(a106+a104);
+  a106=(a106/a067);
+  a104=(a002*a106);
+  a093=(a093-a104);
+  a104=(a062*a004);
+  a023=(a064*a007);
+  a104=(a104+a023);
+  a023=(a059*a106);
+  a104=(a104-a023);
+  a104=(a104/a054);
+  a023=(a048*a104);
+  a093=(a093-a023);
+  a023=(a038*a004);
+  a029=(a045*a007);
+  a023=(a023+a029);
+  a029=(a041*a106);
+  a023=(a023-a029);
+  a029=(a050*a104);
+  a023=(a023-a029);
+  a023=(a023/a037);
+  a023=(a009*a023);
+  a093=(a093+a023);
+  a093=(a093/a005);
+  a093=(-a093);
+  if (res[0]!=0) res[0][9]=a093;
+  if (res[0]!=0) res[0][10]=a104;
+  a106=(-a106);
+  if (res[0]!=0) res[0][11]=a106;
+  a106=(a009*a010);
+  a104=(a021*a032);
+  a106=(a106+a104);
+  a104=(a070*a010);
+  a093=(a072*a007);
+  a104=(a104+a093);
+  a093=(a074*a032);
+  a104=(a104+a093);
+  a104=(a104/a067);
+  a093=(a002*a104);
+  a106=(a106-a093);
+  a093=(a062*a007);
+  a023=(a060*a010);
+  a093=(a093-a023);
+  a023=(a064*a032);
+  a093=(a093+a023);
+  a023=(a059*a104);
+  a093=(a093-a023);
+  a093=(a093/a054);
+  a023=(a048*a093);
+  a106=(a106-a023);
+  a023=(a040*a010);
+  a029=(a038*a007);
+  a023=(a023+a029);
+  a029=(a045*a032);
+  a023=(a023+a029);
+  a029=(a041*a104);
+  a023=(a023-a029);
+  a029=(a050*a093);
+  a023=(a023-a029);
+  a023=(a023/a037);
+  a023=(a009*a023);
+  a106=(a106+a023);
+  a106=(a106/a005);
+  a106=(-a106);
+  if (res[0]!=0) res[0][12]=a106;
+  if (res[0]!=0) res[0][13]=a093;
+  a104=(-a104);
+  if (res[0]!=0) res[0][14]=a104;
+  a014=cos(a014);
+  a013=(a013*a014);
+  a016=(a016*a013);
+  a016=(a012*a016);
+  a014=(a020*a016);
+  a104=(a009*a014);
+  a028=(a028*a016);
+  a028=(a028/a030);
+  a027=(a027*a028);
+  a030=(a026*a027);
+  a104=(a104-a030);
+  a030=(a016/a005);
+  a011=(a011*a028);
+  a030=(a030-a011);
+  a011=(a003*a030);
+  a025=(a025*a016);
+  a015=sin(a015);
+  a015=(a015*a013);
+  a006=(a006*a015);
+  a015=(a020*a006);
+  a025=(a025-a015);
+  a017=(a017*a013);
+  a012=(a012*a017);
+  a018=(a018*a012);
+  a025=(a025-a018);
+  a018=(a021*a025);
+  a011=(a011+a018);
+  a104=(a104+a011);
+  a011=(a009*a016);
+  a010=(a010*a027);
+  a011=(a011-a010);
+  a032=(a032*a030);
+  a010=(a021*a006);
+  a032=(a032-a010);
+  a011=(a011+a032);
+  a032=(a071*a011);
+  a010=(a009*a011);
+  a018=(a002*a027);
+  a010=(a010-a018);
+  a016=(a016-a010);
+  a010=(a040*a016);
+  a078=(a078*a027);
+  a018=(a078/a037);
+  a017=(a009*a030);
+  a013=(a021*a027);
+  a017=(a017-a013);
+  a039=(a039*a017);
+  a013=(a000*a027);
+  a085=(a085*a028);
+  a015=(a009*a085);
+  a013=(a013+a015);
+  a036=(a036*a013);
+  a035=(a035*a078);
+  a036=(a036+a035);
+  a039=(a039-a036);
+  a039=(a039/a087);
+  a081=(a081*a039);
+  a018=(a018+a081);
+  a034=(a034*a018);
+  a010=(a010-a034);
+  a034=(a000*a011);
+  a081=(a002*a085);
+  a034=(a034-a081);
+  a081=(a043*a034);
+  a013=(a013/a037);
+  a089=(a089*a039);
+  a013=(a013+a089);
+  a042=(a042*a013);
+  a081=(a081-a042);
+  a010=(a010-a081);
+  a081=(a038*a012);
+  a090=(a090*a039);
+  a042=(a007*a090);
+  a081=(a081+a042);
+  a010=(a010-a081);
+  a017=(a017/a037);
+  a088=(a088*a039);
+  a017=(a017-a088);
+  a044=(a044*a017);
+  a011=(a021*a011);
+  a088=(a002*a030);
+  a011=(a011+a088);
+  a006=(a006+a011);
+  a011=(a045*a006);
+  a044=(a044-a011);
+  a010=(a010+a044);
+  a044=(a040*a010);
+  a011=(a041*a018);
+  a044=(a044-a011);
+  a016=(a016-a044);
+  a044=(a043*a010);
+  a011=(a041*a013);
+  a044=(a044-a011);
+  a034=(a034+a044);
+  a044=(a058*a034);
+  a007=(a007*a030);
+  a011=(a021*a012);
+  a007=(a007-a011);
+  a000=(a000*a007);
+  a085=(a048*a085);
+  a000=(a000-a085);
+  a051=(a051*a017);
+  a021=(a021*a007);
+  a030=(a048*a030);
+  a021=(a021+a030);
+  a021=(a012+a021);
+  a030=(a045*a021);
+  a051=(a051-a030);
+  a004=(a004*a090);
+  a030=(a043*a000);
+  a049=(a049*a013);
+  a030=(a030-a049);
+  a049=(a009*a007);
+  a085=(a048*a027);
+  a049=(a049-a085);
+  a085=(a040*a049);
+  a052=(a052*a018);
+  a085=(a085-a052);
+  a030=(a030+a085);
+  a004=(a004+a030);
+  a051=(a051-a004);
+  a043=(a043*a051);
+  a013=(a050*a013);
+  a043=(a043-a013);
+  a000=(a000+a043);
+  a043=(a000/a054);
+  a053=(a053*a000);
+  a000=(a040*a051);
+  a013=(a050*a018);
+  a000=(a000-a013);
+  a049=(a049+a000);
+  a055=(a055*a049);
+  a053=(a053+a055);
+  a055=(a038*a051);
+  a000=(a050*a090);
+  a055=(a055-a000);
+  a056=(a056*a055);
+  a053=(a053-a056);
+  a056=(a045*a051);
+  a000=(a050*a017);
+  a056=(a056+a000);
+  a021=(a021+a056);
+  a057=(a057*a021);
+  a053=(a053-a057);
+  a053=(a053/a099);
+  a084=(a084*a053);
+  a043=(a043-a084);
+  a047=(a047*a043);
+  a044=(a044+a047);
+  a047=(a060*a016);
+  a049=(a049/a054);
+  a101=(a101*a053);
+  a049=(a049-a101);
+  a046=(a046*a049);
+  a047=(a047+a046);
+  a044=(a044-a047);
+  a047=(a038*a010);
+  a046=(a041*a090);
+  a047=(a047-a046);
+  a047=(a012+a047);
+  a046=(a062*a047);
+  a055=(a055/a054);
+  a103=(a103*a053);
+  a055=(a055+a103);
+  a061=(a061*a055);
+  a046=(a046+a061);
+  a044=(a044-a046);
+  a046=(a045*a010);
+  a061=(a041*a017);
+  a046=(a046+a061);
+  a006=(a006+a046);
+  a046=(a064*a006);
+  a021=(a021/a054);
+  a102=(a102*a053);
+  a021=(a021+a102);
+  a063=(a063*a021);
+  a046=(a046+a063);
+  a044=(a044-a046);
+  a046=(a060*a044);
+  a063=(a059*a049);
+  a046=(a046+a063);
+  a016=(a016+a046);
+  a046=(a016/a067);
+  a058=(a058*a044);
+  a043=(a059*a043);
+  a058=(a058+a043);
+  a058=(a058-a034);
+  a066=(a066*a058);
+  a065=(a065*a016);
+  a066=(a066+a065);
+  a065=(a062*a044);
+  a016=(a059*a055);
+  a065=(a065-a016);
+  a047=(a047+a065);
+  a068=(a068*a047);
+  a066=(a066-a068);
+  a068=(a064*a044);
+  a065=(a059*a021);
+  a068=(a068-a065);
+  a006=(a006+a068);
+  a069=(a069*a006);
+  a066=(a066-a069);
+  a066=(a066/a022);
+  a105=(a105*a066);
+  a046=(a046-a105);
+  a046=(a026*a046);
+  a070=(a070*a014);
+  a046=(a046+a070);
+  a047=(a047/a067);
+  a079=(a079*a066);
+  a047=(a047+a079);
+  a047=(a073*a047);
+  a020=(a020*a012);
+  a072=(a072*a020);
+  a047=(a047+a072);
+  a046=(a046-a047);
+  a074=(a074*a025);
+  a006=(a006/a067);
+  a096=(a096*a066);
+  a006=(a006+a096);
+  a006=(a003*a006);
+  a074=(a074-a006);
+  a046=(a046+a074);
+  a046=(a046/a067);
+  a100=(a100*a066);
+  a046=(a046-a100);
+  a002=(a002*a046);
+  a032=(a032+a002);
+  a104=(a104-a032);
+  a007=(a076*a007);
+  a064=(a064*a025);
+  a021=(a003*a021);
+  a064=(a064-a021);
+  a055=(a073*a055);
+  a062=(a062*a020);
+  a055=(a055+a062);
+  a049=(a026*a049);
+  a060=(a060*a014);
+  a049=(a049+a060);
+  a055=(a055+a049);
+  a064=(a064-a055);
+  a044=(a071*a044);
+  a059=(a059*a046);
+  a044=(a044+a059);
+  a064=(a064-a044);
+  a064=(a064/a054);
+  a092=(a092*a053);
+  a064=(a064-a092);
+  a048=(a048*a064);
+  a007=(a007+a048);
+  a104=(a104-a007);
+  a040=(a040*a014);
+  a026=(a026*a018);
+  a040=(a040-a026);
+  a073=(a073*a090);
+  a038=(a038*a020);
+  a073=(a073+a038);
+  a040=(a040-a073);
+  a003=(a003*a017);
+  a045=(a045*a025);
+  a003=(a003+a045);
+  a040=(a040+a003);
+  a071=(a071*a010);
+  a041=(a041*a046);
+  a071=(a071+a041);
+  a040=(a040-a071);
+  a076=(a076*a051);
+  a050=(a050*a064);
+  a076=(a076+a050);
+  a040=(a040-a076);
+  a040=(a040/a037);
+  a077=(a077*a039);
+  a040=(a040-a077);
+  a009=(a009*a040);
+  a019=(a019*a027);
+  a009=(a009-a019);
+  a104=(a104+a009);
+  a104=(a104/a005);
+  a008=(a008*a028);
+  a104=(a104-a008);
+  a104=(-a104);
+  if (res[0]!=0) res[0][15]=a104;
+  if (res[0]!=0) res[0][16]=a064;
+  a046=(-a046);
+  if (res[0]!=0) res[0][17]=a046;
+  if (res[0]!=0) res[0][18]=a001;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f67(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_pos:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=1.;
+  a05=casadi_sq(a03);
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=(a05*a01);
+  a07=cos(a00);
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a09*a02);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a13=sin(a12);
+  a11=(a11*a13);
+  a13=(a00+a11);
+  a14=cos(a13);
+  a14=(a10*a14);
+  a08=(a08-a14);
+  a14=arg[1]? arg[1][2] : 0;
+  a15=(a14*a02);
+  a07=(a15*a07);
+  a08=(a08+a07);
+  a07=casadi_sq(a08);
+  a04=(a04+a07);
+  a04=sqrt(a04);
+  a07=(a03/a04);
+  a16=arg[0]? arg[0][5] : 0;
+  a17=(a16*a08);
+  a18=arg[0]? arg[0][3] : 0;
+  a19=(a18*a03);
+  a17=(a17+a19);
+  a19=(a07*a17);
+  a20=(a08/a04);
+  a21=arg[1]? arg[1][5] : 0;
+  a22=arg[1]? arg[1][6] : 0;
+  a21=(a21+a22);
+  a05=casadi_sq(a05);
+  a05=(a05*a01);
+  a21=(a21+a05);
+  a05=casadi_sq(a09);
+  a05=(a05*a02);
+  a21=(a21+a05);
+  a05=casadi_sq(a14);
+  a05=(a05*a02);
+  a21=(a21+a05);
+  a05=-2.;
+  a05=(a05*a09);
+  a05=(a05*a14);
+  a05=(a05*a02);
+  a11=cos(a11);
+  a05=(a05*a11);
+  a21=(a21+a05);
+  a05=(a16*a21);
+  a18=(a18*a08);
+  a05=(a05+a18);
+  a18=arg[0]? arg[0][4] : 0;
+  a00=sin(a00);
+  a06=(a06*a00);
+  a13=sin(a13);
+  a10=(a10*a13);
+  a06=(a06-a10);
+  a15=(a15*a00);
+  a06=(a06+a15);
+  a15=(a18*a06);
+  a05=(a05+a15);
+  a15=(a20*a05);
+  a19=(a19+a15);
+  a15=(a08*a07);
+  a00=(a21*a20);
+  a15=(a15+a00);
+  a00=(a15*a07);
+  a08=(a08-a00);
+  a00=-1.;
+  a10=casadi_sq(a07);
+  a10=(a00+a10);
+  a00=(a00/a04);
+  a13=(a07*a00);
+  a11=casadi_sq(a13);
+  a02=casadi_sq(a10);
+  a11=(a11+a02);
+  a02=arg[1]? arg[1][11] : 0;
+  a14=casadi_sq(a02);
+  a11=(a11+a14);
+  a14=(a07*a20);
+  a09=casadi_sq(a14);
+  a11=(a11+a09);
+  a11=sqrt(a11);
+  a10=(a10/a11);
+  a09=(a08*a10);
+  a01=(a15*a00);
+  a13=(a13/a11);
+  a22=(a01*a13);
+  a09=(a09-a22);
+  a02=(a02/a11);
+  a22=(a06*a02);
+  a09=(a09-a22);
+  a22=(a15*a20);
+  a21=(a21-a22);
+  a14=(a14/a11);
+  a22=(a21*a14);
+  a09=(a09+a22);
+  a22=(a09*a10);
+  a08=(a08-a22);
+  a22=(a09*a13);
+  a01=(a01+a22);
+  a22=(a06*a20);
+  a00=(a22*a00);
+  a20=(a22*a20);
+  a20=(a06-a20);
+  a23=(a20*a14);
+  a24=(a00*a13);
+  a25=(a22*a07);
+  a26=(a25*a10);
+  a24=(a24+a26);
+  a26=(a03*a02);
+  a24=(a24+a26);
+  a23=(a23-a24);
+  a13=(a23*a13);
+  a00=(a00+a13);
+  a13=casadi_sq(a00);
+  a24=(a23*a10);
+  a25=(a25+a24);
+  a24=casadi_sq(a25);
+  a13=(a13+a24);
+  a24=(a23*a02);
+  a24=(a03+a24);
+  a26=casadi_sq(a24);
+  a13=(a13+a26);
+  a26=(a23*a14);
+  a20=(a20-a26);
+  a26=casadi_sq(a20);
+  a13=(a13+a26);
+  a13=sqrt(a13);
+  a00=(a00/a13);
+  a26=(a01*a00);
+  a25=(a25/a13);
+  a27=(a08*a25);
+  a26=(a26-a27);
+  a27=(a09*a02);
+  a27=(a06+a27);
+  a24=(a24/a13);
+  a28=(a27*a24);
+  a26=(a26+a28);
+  a28=(a09*a14);
+  a21=(a21-a28);
+  a20=(a20/a13);
+  a28=(a21*a20);
+  a26=(a26+a28);
+  a28=(a26*a25);
+  a08=(a08+a28);
+  a00=(a26*a00);
+  a00=(a00-a01);
+  a00=casadi_sq(a00);
+  a01=casadi_sq(a08);
+  a00=(a00+a01);
+  a01=(a26*a24);
+  a27=(a27-a01);
+  a01=casadi_sq(a27);
+  a00=(a00+a01);
+  a01=(a26*a20);
+  a21=(a21-a01);
+  a01=casadi_sq(a21);
+  a00=(a00+a01);
+  a00=sqrt(a00);
+  a08=(a08/a00);
+  a08=(a08*a17);
+  a27=(a27/a00);
+  a16=(a16*a06);
+  a18=(a18*a03);
+  a16=(a16+a18);
+  a27=(a27*a16);
+  a08=(a08+a27);
+  a21=(a21/a00);
+  a21=(a21*a05);
+  a08=(a08+a21);
+  a08=(a08/a00);
+  a15=(a15*a08);
+  a19=(a19-a15);
+  a24=(a24*a16);
+  a25=(a25*a17);
+  a24=(a24-a25);
+  a20=(a20*a05);
+  a24=(a24+a20);
+  a26=(a26*a08);
+  a24=(a24-a26);
+  a24=(a24/a13);
+  a22=(a22*a24);
+  a19=(a19-a22);
+  a10=(a10*a17);
+  a02=(a02*a16);
+  a10=(a10-a02);
+  a14=(a14*a05);
+  a10=(a10+a14);
+  a09=(a09*a08);
+  a10=(a10-a09);
+  a23=(a23*a24);
+  a10=(a10-a23);
+  a10=(a10/a11);
+  a07=(a07*a10);
+  a19=(a19+a07);
+  a19=(a19/a04);
+  a19=(-a19);
+  if (res[0]!=0) res[0][3]=a19;
+  if (res[0]!=0) res[0][4]=a24;
+  a08=(-a08);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=3.1415926535897931e+00;
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f68(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_pos_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  a000=-1.;
+  if (res[0]!=0) res[0][0]=a000;
+  a001=1.;
+  if (res[0]!=0) res[0][1]=a001;
+  if (res[0]!=0) res[0][2]=a000;
+  a002=arg[1]? arg[1][0] : 0;
+  a003=arg[1]? arg[1][1] : 0;
+  a004=(a002+a003);
+  a005=casadi_sq(a004);
+  a005=(a001+a005);
+  a006=arg[1]? arg[1][3] : 0;
+  a007=(a006*a002);
+  a008=arg[0]? arg[0][2] : 0;
+  a009=cos(a008);
+  a010=(a007*a009);
+  a011=arg[1]? arg[1][4] : 0;
+  a012=(a011*a003);
+  a013=arg[1]? arg[1][10] : 0;
+  a014=arg[0]? arg[0][6] : 0;
+  a015=sin(a014);
+  a015=(a013*a015);
+  a016=(a008+a015);
+  a017=cos(a016);
+  a018=(a012*a017);
+  a010=(a010-a018);
+  a018=arg[1]? arg[1][2] : 0;
+  a019=(a018*a003);
+  a009=(a019*a009);
+  a010=(a010+a009);
+  a009=casadi_sq(a010);
+  a005=(a005+a009);
+  a005=sqrt(a005);
+  a009=(a004/a005);
+  a020=arg[0]? arg[0][5] : 0;
+  a016=sin(a016);
+  a021=(a012*a016);
+  a008=sin(a008);
+  a007=(a007*a008);
+  a022=(a021-a007);
+  a019=(a019*a008);
+  a022=(a022-a019);
+  a008=(a020*a022);
+  a023=(a009*a008);
+  a024=(a020*a010);
+  a025=arg[0]? arg[0][3] : 0;
+  a026=(a025*a004);
+  a026=(a024+a026);
+  a027=(a009/a005);
+  a028=(a010+a010);
+  a029=(a028*a022);
+  a030=(a005+a005);
+  a029=(a029/a030);
+  a031=(a027*a029);
+  a032=(a026*a031);
+  a023=(a023-a032);
+  a032=arg[1]? arg[1][5] : 0;
+  a033=arg[1]? arg[1][6] : 0;
+  a032=(a032+a033);
+  a006=casadi_sq(a006);
+  a006=(a006*a002);
+  a032=(a032+a006);
+  a006=casadi_sq(a011);
+  a006=(a006*a003);
+  a032=(a032+a006);
+  a006=casadi_sq(a018);
+  a006=(a006*a003);
+  a032=(a032+a006);
+  a006=-2.;
+  a006=(a006*a011);
+  a006=(a006*a018);
+  a006=(a006*a003);
+  a003=cos(a015);
+  a003=(a006*a003);
+  a032=(a032+a003);
+  a003=(a020*a032);
+  a018=(a025*a010);
+  a003=(a003+a018);
+  a018=arg[0]? arg[0][4] : 0;
+  a007=(a007-a021);
+  a007=(a007+a019);
+  a019=(a018*a007);
+  a003=(a003+a019);
+  a019=(a022/a005);
+  a021=(a010/a005);
+  a011=(a021/a005);
+  a002=(a011*a029);
+  a019=(a019-a002);
+  a002=(a003*a019);
+  a033=(a025*a022);
+  a034=(a018*a010);
+  a033=(a033+a034);
+  a034=(a021*a033);
+  a002=(a002+a034);
+  a023=(a023+a002);
+  a002=(a010*a009);
+  a034=(a032*a021);
+  a002=(a002+a034);
+  a034=(a002*a009);
+  a034=(a010-a034);
+  a035=casadi_sq(a009);
+  a035=(a000+a035);
+  a000=(a000/a005);
+  a036=(a009*a000);
+  a037=casadi_sq(a036);
+  a038=casadi_sq(a035);
+  a037=(a037+a038);
+  a038=arg[1]? arg[1][11] : 0;
+  a039=casadi_sq(a038);
+  a037=(a037+a039);
+  a039=(a009*a021);
+  a040=casadi_sq(a039);
+  a037=(a037+a040);
+  a037=sqrt(a037);
+  a040=(a035/a037);
+  a041=(a034*a040);
+  a042=(a002*a000);
+  a043=(a036/a037);
+  a044=(a042*a043);
+  a041=(a041-a044);
+  a038=(a038/a037);
+  a044=(a007*a038);
+  a041=(a041-a044);
+  a044=(a002*a021);
+  a044=(a032-a044);
+  a045=(a039/a037);
+  a046=(a044*a045);
+  a041=(a041+a046);
+  a046=(a041*a040);
+  a046=(a034-a046);
+  a047=(a041*a043);
+  a047=(a042+a047);
+  a048=(a007*a021);
+  a049=(a048*a000);
+  a050=(a048*a021);
+  a050=(a007-a050);
+  a051=(a050*a045);
+  a052=(a049*a043);
+  a053=(a048*a009);
+  a054=(a053*a040);
+  a052=(a052+a054);
+  a054=(a004*a038);
+  a052=(a052+a054);
+  a051=(a051-a052);
+  a052=(a051*a043);
+  a052=(a049+a052);
+  a054=casadi_sq(a052);
+  a055=(a051*a040);
+  a055=(a053+a055);
+  a056=casadi_sq(a055);
+  a054=(a054+a056);
+  a056=(a051*a038);
+  a056=(a004+a056);
+  a057=casadi_sq(a056);
+  a054=(a054+a057);
+  a057=(a051*a045);
+  a057=(a050-a057);
+  a058=casadi_sq(a057);
+  a054=(a054+a058);
+  a054=sqrt(a054);
+  a058=(a052/a054);
+  a059=(a047*a058);
+  a060=(a055/a054);
+  a061=(a046*a060);
+  a059=(a059-a061);
+  a061=(a041*a038);
+  a061=(a007+a061);
+  a062=(a056/a054);
+  a063=(a061*a062);
+  a059=(a059+a063);
+  a063=(a041*a045);
+  a063=(a044-a063);
+  a064=(a057/a054);
+  a065=(a063*a064);
+  a059=(a059+a065);
+  a065=(a059*a060);
+  a065=(a046+a065);
+  a066=(a059*a058);
+  a066=(a066-a047);
+  a067=casadi_sq(a066);
+  a068=casadi_sq(a065);
+  a067=(a067+a068);
+  a068=(a059*a062);
+  a068=(a061-a068);
+  a069=casadi_sq(a068);
+  a067=(a067+a069);
+  a069=(a059*a064);
+  a069=(a063-a069);
+  a070=casadi_sq(a069);
+  a067=(a067+a070);
+  a067=sqrt(a067);
+  a070=(a065/a067);
+  a071=(a070*a026);
+  a072=(a068/a067);
+  a073=(a020*a007);
+  a074=(a018*a004);
+  a073=(a073+a074);
+  a074=(a072*a073);
+  a071=(a071+a074);
+  a074=(a069/a067);
+  a075=(a074*a003);
+  a071=(a071+a075);
+  a071=(a071/a067);
+  a075=(a009*a022);
+  a076=(a010*a031);
+  a075=(a075-a076);
+  a076=(a032*a019);
+  a075=(a075+a076);
+  a076=(a071*a075);
+  a077=(a009*a075);
+  a078=(a002*a031);
+  a077=(a077-a078);
+  a022=(a022-a077);
+  a077=(a040*a022);
+  a078=(a009+a009);
+  a079=(a078*a031);
+  a080=(a079/a037);
+  a081=(a040/a037);
+  a039=(a039+a039);
+  a082=(a009*a019);
+  a083=(a021*a031);
+  a082=(a082-a083);
+  a083=(a039*a082);
+  a036=(a036+a036);
+  a084=(a000*a031);
+  a085=(a000/a005);
+  a086=(a085*a029);
+  a087=(a009*a086);
+  a084=(a084+a087);
+  a087=(a036*a084);
+  a035=(a035+a035);
+  a079=(a035*a079);
+  a087=(a087+a079);
+  a083=(a083-a087);
+  a087=(a037+a037);
+  a083=(a083/a087);
+  a079=(a081*a083);
+  a080=(a080+a079);
+  a079=(a034*a080);
+  a077=(a077-a079);
+  a079=(a000*a075);
+  a088=(a002*a086);
+  a079=(a079-a088);
+  a088=(a043*a079);
+  a084=(a084/a037);
+  a089=(a043/a037);
+  a090=(a089*a083);
+  a084=(a084+a090);
+  a090=(a042*a084);
+  a088=(a088-a090);
+  a077=(a077-a088);
+  a088=(a038*a010);
+  a090=(a038/a037);
+  a091=(a090*a083);
+  a092=(a007*a091);
+  a088=(a088-a092);
+  a077=(a077-a088);
+  a082=(a082/a037);
+  a088=(a045/a037);
+  a092=(a088*a083);
+  a082=(a082-a092);
+  a092=(a044*a082);
+  a075=(a021*a075);
+  a093=(a002*a019);
+  a075=(a075+a093);
+  a093=(a045*a075);
+  a092=(a092-a093);
+  a077=(a077+a092);
+  a092=(a040*a077);
+  a093=(a041*a080);
+  a092=(a092-a093);
+  a022=(a022-a092);
+  a092=(a043*a077);
+  a093=(a041*a084);
+  a092=(a092-a093);
+  a079=(a079+a092);
+  a092=(a058*a079);
+  a093=(a021*a010);
+  a094=(a007*a019);
+  a094=(a093+a094);
+  a095=(a000*a094);
+  a086=(a048*a086);
+  a095=(a095-a086);
+  a086=(a021*a094);
+  a019=(a048*a019);
+  a086=(a086+a019);
+  a086=(a010-a086);
+  a019=(a045*a086);
+  a096=(a050*a082);
+  a019=(a019+a096);
+  a096=(a043*a095);
+  a097=(a049*a084);
+  a096=(a096-a097);
+  a097=(a009*a094);
+  a098=(a048*a031);
+  a097=(a097-a098);
+  a098=(a040*a097);
+  a099=(a053*a080);
+  a098=(a098-a099);
+  a096=(a096+a098);
+  a098=(a004*a091);
+  a096=(a096-a098);
+  a019=(a019-a096);
+  a096=(a043*a019);
+  a084=(a051*a084);
+  a096=(a096-a084);
+  a095=(a095+a096);
+  a096=(a095/a054);
+  a084=(a058/a054);
+  a052=(a052+a052);
+  a095=(a052*a095);
+  a055=(a055+a055);
+  a098=(a040*a019);
+  a099=(a051*a080);
+  a098=(a098-a099);
+  a097=(a097+a098);
+  a098=(a055*a097);
+  a095=(a095+a098);
+  a056=(a056+a056);
+  a098=(a038*a019);
+  a099=(a051*a091);
+  a098=(a098-a099);
+  a099=(a056*a098);
+  a095=(a095+a099);
+  a057=(a057+a057);
+  a099=(a045*a019);
+  a100=(a051*a082);
+  a099=(a099+a100);
+  a086=(a086-a099);
+  a099=(a057*a086);
+  a095=(a095+a099);
+  a099=(a054+a054);
+  a095=(a095/a099);
+  a100=(a084*a095);
+  a096=(a096-a100);
+  a100=(a047*a096);
+  a092=(a092+a100);
+  a100=(a060*a022);
+  a097=(a097/a054);
+  a101=(a060/a054);
+  a102=(a101*a095);
+  a097=(a097-a102);
+  a102=(a046*a097);
+  a100=(a100+a102);
+  a092=(a092-a100);
+  a100=(a038*a077);
+  a102=(a041*a091);
+  a100=(a100-a102);
+  a100=(a010+a100);
+  a102=(a062*a100);
+  a098=(a098/a054);
+  a103=(a062/a054);
+  a104=(a103*a095);
+  a098=(a098-a104);
+  a104=(a061*a098);
+  a102=(a102+a104);
+  a092=(a092+a102);
+  a086=(a086/a054);
+  a102=(a064/a054);
+  a104=(a102*a095);
+  a086=(a086-a104);
+  a104=(a063*a086);
+  a105=(a045*a077);
+  a106=(a041*a082);
+  a105=(a105+a106);
+  a075=(a075+a105);
+  a105=(a064*a075);
+  a104=(a104-a105);
+  a092=(a092+a104);
+  a104=(a060*a092);
+  a105=(a059*a097);
+  a104=(a104+a105);
+  a022=(a022+a104);
+  a104=(a022/a067);
+  a105=(a070/a067);
+  a066=(a066+a066);
+  a106=(a058*a092);
+  a096=(a059*a096);
+  a106=(a106+a096);
+  a106=(a106-a079);
+  a106=(a066*a106);
+  a065=(a065+a065);
+  a022=(a065*a022);
+  a106=(a106+a022);
+  a068=(a068+a068);
+  a022=(a062*a092);
+  a079=(a059*a098);
+  a022=(a022+a079);
+  a100=(a100-a022);
+  a022=(a068*a100);
+  a106=(a106+a022);
+  a069=(a069+a069);
+  a022=(a064*a092);
+  a079=(a059*a086);
+  a022=(a022+a079);
+  a075=(a075+a022);
+  a022=(a069*a075);
+  a106=(a106-a022);
+  a022=(a067+a067);
+  a106=(a106/a022);
+  a079=(a105*a106);
+  a104=(a104-a079);
+  a104=(a026*a104);
+  a079=(a070*a008);
+  a104=(a104+a079);
+  a100=(a100/a067);
+  a079=(a072/a067);
+  a096=(a079*a106);
+  a100=(a100-a096);
+  a100=(a073*a100);
+  a096=(a072*a024);
+  a100=(a100+a096);
+  a104=(a104+a100);
+  a100=(a074*a033);
+  a075=(a075/a067);
+  a096=(a074/a067);
+  a107=(a096*a106);
+  a075=(a075+a107);
+  a075=(a003*a075);
+  a100=(a100-a075);
+  a104=(a104+a100);
+  a104=(a104/a067);
+  a100=(a071/a067);
+  a106=(a100*a106);
+  a104=(a104-a106);
+  a106=(a002*a104);
+  a076=(a076+a106);
+  a023=(a023-a076);
+  a076=(a062*a073);
+  a106=(a060*a026);
+  a076=(a076-a106);
+  a106=(a064*a003);
+  a076=(a076+a106);
+  a106=(a059*a071);
+  a076=(a076-a106);
+  a076=(a076/a054);
+  a094=(a076*a094);
+  a098=(a073*a098);
+  a106=(a062*a024);
+  a098=(a098+a106);
+  a097=(a026*a097);
+  a106=(a060*a008);
+  a097=(a097+a106);
+  a098=(a098-a097);
+  a086=(a003*a086);
+  a097=(a064*a033);
+  a086=(a086+a097);
+  a098=(a098+a086);
+  a092=(a071*a092);
+  a086=(a059*a104);
+  a092=(a092+a086);
+  a098=(a098-a092);
+  a098=(a098/a054);
+  a092=(a076/a054);
+  a095=(a092*a095);
+  a098=(a098-a095);
+  a095=(a048*a098);
+  a094=(a094+a095);
+  a023=(a023-a094);
+  a008=(a040*a008);
+  a080=(a026*a080);
+  a008=(a008-a080);
+  a024=(a038*a024);
+  a091=(a073*a091);
+  a024=(a024-a091);
+  a008=(a008-a024);
+  a082=(a003*a082);
+  a033=(a045*a033);
+  a082=(a082+a033);
+  a008=(a008+a082);
+  a077=(a071*a077);
+  a082=(a041*a104);
+  a077=(a077+a082);
+  a008=(a008-a077);
+  a019=(a076*a019);
+  a077=(a051*a098);
+  a019=(a019+a077);
+  a008=(a008-a019);
+  a008=(a008/a037);
+  a019=(a040*a026);
+  a077=(a038*a073);
+  a019=(a019-a077);
+  a077=(a045*a003);
+  a019=(a019+a077);
+  a077=(a041*a071);
+  a019=(a019-a077);
+  a077=(a051*a076);
+  a019=(a019-a077);
+  a019=(a019/a037);
+  a077=(a019/a037);
+  a083=(a077*a083);
+  a008=(a008-a083);
+  a008=(a009*a008);
+  a031=(a019*a031);
+  a008=(a008-a031);
+  a023=(a023+a008);
+  a023=(a023/a005);
+  a008=(a009*a026);
+  a031=(a021*a003);
+  a008=(a008+a031);
+  a031=(a002*a071);
+  a008=(a008-a031);
+  a031=(a048*a076);
+  a008=(a008-a031);
+  a031=(a009*a019);
+  a008=(a008+a031);
+  a008=(a008/a005);
+  a008=(a008/a005);
+  a029=(a008*a029);
+  a023=(a023-a029);
+  a023=(-a023);
+  if (res[0]!=0) res[0][3]=a023;
+  if (res[0]!=0) res[0][4]=a098;
+  a104=(-a104);
+  if (res[0]!=0) res[0][5]=a104;
+  a104=(a009*a004);
+  a104=(a104+a093);
+  a093=(a070*a004);
+  a098=(a074*a010);
+  a093=(a093+a098);
+  a093=(a093/a067);
+  a098=(a002*a093);
+  a104=(a104-a098);
+  a098=(a064*a010);
+  a023=(a060*a004);
+  a098=(a098-a023);
+  a023=(a059*a093);
+  a098=(a098-a023);
+  a098=(a098/a054);
+  a023=(a048*a098);
+  a104=(a104-a023);
+  a023=(a040*a004);
+  a029=(a045*a010);
+  a023=(a023+a029);
+  a029=(a041*a093);
+  a023=(a023-a029);
+  a029=(a051*a098);
+  a023=(a023-a029);
+  a023=(a023/a037);
+  a023=(a009*a023);
+  a104=(a104+a023);
+  a104=(a104/a005);
+  a104=(-a104);
+  if (res[0]!=0) res[0][6]=a104;
+  if (res[0]!=0) res[0][7]=a098;
+  a093=(-a093);
+  if (res[0]!=0) res[0][8]=a093;
+  a093=(a021*a007);
+  a098=(a072*a004);
+  a104=(a074*a007);
+  a098=(a098+a104);
+  a098=(a098/a067);
+  a104=(a002*a098);
+  a093=(a093-a104);
+  a104=(a062*a004);
+  a023=(a064*a007);
+  a104=(a104+a023);
+  a023=(a059*a098);
+  a104=(a104-a023);
+  a104=(a104/a054);
+  a023=(a048*a104);
+  a093=(a093-a023);
+  a023=(a045*a007);
+  a029=(a038*a004);
+  a023=(a023-a029);
+  a029=(a041*a098);
+  a023=(a023-a029);
+  a029=(a051*a104);
+  a023=(a023-a029);
+  a023=(a023/a037);
+  a023=(a009*a023);
+  a093=(a093+a023);
+  a093=(a093/a005);
+  a093=(-a093);
+  if (res[0]!=0) res[0][9]=a093;
+  if (res[0]!=0) res[0][10]=a104;
+  a098=(-a098);
+  if (res[0]!=0) res[0][11]=a098;
+  a098=(a009*a010);
+  a104=(a021*a032);
+  a098=(a098+a104);
+  a104=(a070*a010);
+  a093=(a072*a007);
+  a104=(a104+a093);
+  a093=(a074*a032);
+  a104=(a104+a093);
+  a104=(a104/a067);
+  a093=(a002*a104);
+  a098=(a098-a093);
+  a093=(a062*a007);
+  a023=(a060*a010);
+  a093=(a093-a023);
+  a023=(a064*a032);
+  a093=(a093+a023);
+  a023=(a059*a104);
+  a093=(a093-a023);
+  a093=(a093/a054);
+  a023=(a048*a093);
+  a098=(a098-a023);
+  a023=(a040*a010);
+  a029=(a038*a007);
+  a023=(a023-a029);
+  a029=(a045*a032);
+  a023=(a023+a029);
+  a029=(a041*a104);
+  a023=(a023-a029);
+  a029=(a051*a093);
+  a023=(a023-a029);
+  a023=(a023/a037);
+  a023=(a009*a023);
+  a098=(a098+a023);
+  a098=(a098/a005);
+  a098=(-a098);
+  if (res[0]!=0) res[0][12]=a098;
+  if (res[0]!=0) res[0][13]=a093;
+  a104=(-a104);
+  if (res[0]!=0) res[0][14]=a104;
+  a014=cos(a014);
+  a013=(a013*a014);
+  a016=(a016*a013);
+  a016=(a012*a016);
+  a014=(a020*a016);
+  a104=(a009*a014);
+  a028=(a028*a016);
+  a028=(a028/a030);
+  a027=(a027*a028);
+  a030=(a026*a027);
+  a104=(a104-a030);
+  a030=(a016/a005);
+  a011=(a011*a028);
+  a030=(a030-a011);
+  a011=(a003*a030);
+  a025=(a025*a016);
+  a015=sin(a015);
+  a015=(a015*a013);
+  a006=(a006*a015);
+  a015=(a020*a006);
+  a025=(a025-a015);
+  a017=(a017*a013);
+  a012=(a012*a017);
+  a018=(a018*a012);
+  a025=(a025-a018);
+  a018=(a021*a025);
+  a011=(a011+a018);
+  a104=(a104+a011);
+  a011=(a009*a016);
+  a010=(a010*a027);
+  a011=(a011-a010);
+  a032=(a032*a030);
+  a010=(a021*a006);
+  a032=(a032-a010);
+  a011=(a011+a032);
+  a032=(a071*a011);
+  a010=(a009*a011);
+  a018=(a002*a027);
+  a010=(a010-a018);
+  a016=(a016-a010);
+  a010=(a040*a016);
+  a078=(a078*a027);
+  a018=(a078/a037);
+  a017=(a009*a030);
+  a013=(a021*a027);
+  a017=(a017-a013);
+  a039=(a039*a017);
+  a013=(a000*a027);
+  a085=(a085*a028);
+  a015=(a009*a085);
+  a013=(a013+a015);
+  a036=(a036*a013);
+  a035=(a035*a078);
+  a036=(a036+a035);
+  a039=(a039-a036);
+  a039=(a039/a087);
+  a081=(a081*a039);
+  a018=(a018+a081);
+  a034=(a034*a018);
+  a010=(a010-a034);
+  a034=(a000*a011);
+  a081=(a002*a085);
+  a034=(a034-a081);
+  a081=(a043*a034);
+  a013=(a013/a037);
+  a089=(a089*a039);
+  a013=(a013+a089);
+  a042=(a042*a013);
+  a081=(a081-a042);
+  a010=(a010-a081);
+  a081=(a038*a012);
+  a090=(a090*a039);
+  a042=(a007*a090);
+  a081=(a081+a042);
+  a010=(a010+a081);
+  a017=(a017/a037);
+  a088=(a088*a039);
+  a017=(a017-a088);
+  a044=(a044*a017);
+  a011=(a021*a011);
+  a088=(a002*a030);
+  a011=(a011+a088);
+  a006=(a006+a011);
+  a011=(a045*a006);
+  a044=(a044-a011);
+  a010=(a010+a044);
+  a044=(a040*a010);
+  a011=(a041*a018);
+  a044=(a044-a011);
+  a016=(a016-a044);
+  a044=(a043*a010);
+  a011=(a041*a013);
+  a044=(a044-a011);
+  a034=(a034+a044);
+  a044=(a058*a034);
+  a007=(a007*a030);
+  a011=(a021*a012);
+  a007=(a007-a011);
+  a000=(a000*a007);
+  a085=(a048*a085);
+  a000=(a000-a085);
+  a050=(a050*a017);
+  a021=(a021*a007);
+  a030=(a048*a030);
+  a021=(a021+a030);
+  a021=(a012+a021);
+  a030=(a045*a021);
+  a050=(a050-a030);
+  a030=(a043*a000);
+  a049=(a049*a013);
+  a030=(a030-a049);
+  a049=(a009*a007);
+  a085=(a048*a027);
+  a049=(a049-a085);
+  a085=(a040*a049);
+  a053=(a053*a018);
+  a085=(a085-a053);
+  a030=(a030+a085);
+  a004=(a004*a090);
+  a030=(a030-a004);
+  a050=(a050-a030);
+  a043=(a043*a050);
+  a013=(a051*a013);
+  a043=(a043-a013);
+  a000=(a000+a043);
+  a043=(a000/a054);
+  a052=(a052*a000);
+  a000=(a040*a050);
+  a013=(a051*a018);
+  a000=(a000-a013);
+  a049=(a049+a000);
+  a055=(a055*a049);
+  a052=(a052+a055);
+  a055=(a038*a050);
+  a000=(a051*a090);
+  a055=(a055-a000);
+  a056=(a056*a055);
+  a052=(a052+a056);
+  a056=(a045*a050);
+  a000=(a051*a017);
+  a056=(a056+a000);
+  a021=(a021+a056);
+  a057=(a057*a021);
+  a052=(a052-a057);
+  a052=(a052/a099);
+  a084=(a084*a052);
+  a043=(a043-a084);
+  a047=(a047*a043);
+  a044=(a044+a047);
+  a047=(a060*a016);
+  a049=(a049/a054);
+  a101=(a101*a052);
+  a049=(a049-a101);
+  a046=(a046*a049);
+  a047=(a047+a046);
+  a044=(a044-a047);
+  a047=(a038*a010);
+  a046=(a041*a090);
+  a047=(a047-a046);
+  a047=(a047-a012);
+  a046=(a062*a047);
+  a055=(a055/a054);
+  a103=(a103*a052);
+  a055=(a055-a103);
+  a061=(a061*a055);
+  a046=(a046+a061);
+  a044=(a044+a046);
+  a046=(a045*a010);
+  a061=(a041*a017);
+  a046=(a046+a061);
+  a006=(a006+a046);
+  a046=(a064*a006);
+  a021=(a021/a054);
+  a102=(a102*a052);
+  a021=(a021+a102);
+  a063=(a063*a021);
+  a046=(a046+a063);
+  a044=(a044-a046);
+  a046=(a060*a044);
+  a063=(a059*a049);
+  a046=(a046+a063);
+  a016=(a016+a046);
+  a046=(a016/a067);
+  a058=(a058*a044);
+  a043=(a059*a043);
+  a058=(a058+a043);
+  a058=(a058-a034);
+  a066=(a066*a058);
+  a065=(a065*a016);
+  a066=(a066+a065);
+  a065=(a062*a044);
+  a016=(a059*a055);
+  a065=(a065+a016);
+  a047=(a047-a065);
+  a068=(a068*a047);
+  a066=(a066+a068);
+  a068=(a064*a044);
+  a065=(a059*a021);
+  a068=(a068-a065);
+  a006=(a006+a068);
+  a069=(a069*a006);
+  a066=(a066-a069);
+  a066=(a066/a022);
+  a105=(a105*a066);
+  a046=(a046-a105);
+  a046=(a026*a046);
+  a070=(a070*a014);
+  a046=(a046+a070);
+  a047=(a047/a067);
+  a079=(a079*a066);
+  a047=(a047-a079);
+  a047=(a073*a047);
+  a020=(a020*a012);
+  a072=(a072*a020);
+  a047=(a047-a072);
+  a046=(a046+a047);
+  a074=(a074*a025);
+  a006=(a006/a067);
+  a096=(a096*a066);
+  a006=(a006+a096);
+  a006=(a003*a006);
+  a074=(a074-a006);
+  a046=(a046+a074);
+  a046=(a046/a067);
+  a100=(a100*a066);
+  a046=(a046-a100);
+  a002=(a002*a046);
+  a032=(a032+a002);
+  a104=(a104-a032);
+  a007=(a076*a007);
+  a055=(a073*a055);
+  a062=(a062*a020);
+  a055=(a055-a062);
+  a049=(a026*a049);
+  a060=(a060*a014);
+  a049=(a049+a060);
+  a055=(a055-a049);
+  a064=(a064*a025);
+  a021=(a003*a021);
+  a064=(a064-a021);
+  a055=(a055+a064);
+  a044=(a071*a044);
+  a059=(a059*a046);
+  a044=(a044+a059);
+  a055=(a055-a044);
+  a055=(a055/a054);
+  a092=(a092*a052);
+  a055=(a055-a092);
+  a048=(a048*a055);
+  a007=(a007+a048);
+  a104=(a104-a007);
+  a040=(a040*a014);
+  a026=(a026*a018);
+  a040=(a040-a026);
+  a073=(a073*a090);
+  a038=(a038*a020);
+  a073=(a073+a038);
+  a040=(a040+a073);
+  a003=(a003*a017);
+  a045=(a045*a025);
+  a003=(a003+a045);
+  a040=(a040+a003);
+  a071=(a071*a010);
+  a041=(a041*a046);
+  a071=(a071+a041);
+  a040=(a040-a071);
+  a076=(a076*a050);
+  a051=(a051*a055);
+  a076=(a076+a051);
+  a040=(a040-a076);
+  a040=(a040/a037);
+  a077=(a077*a039);
+  a040=(a040-a077);
+  a009=(a009*a040);
+  a019=(a019*a027);
+  a009=(a009-a019);
+  a104=(a104+a009);
+  a104=(a104/a005);
+  a008=(a008*a028);
+  a104=(a104-a008);
+  a104=(-a104);
+  if (res[0]!=0) res[0][15]=a104;
+  if (res[0]!=0) res[0][16]=a055;
+  a046=(-a046);
+  if (res[0]!=0) res[0][17]=a046;
+  if (res[0]!=0) res[0][18]=a001;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f69(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_motor_phase:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4211,7 +15003,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f70(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_alloc_mem(void) {
@@ -4297,8 +15089,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_reset_motor_phase_jac:(x[7],p[11])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -4316,7 +15108,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f71(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_alloc_mem(void) {
@@ -4381,7 +15173,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -4402,8 +15194,438 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_release:(x[7],p[11])->(x_plus[7]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f72(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_motor_phase_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_motor_phase_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_motor_phase_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_motor_phase_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_motor_phase_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f73(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_motor_phase_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_motor_phase_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_motor_phase_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_motor_phase_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_motor_phase_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_motor_phase_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f74(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_motor_phase_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_motor_phase_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_motor_phase_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_motor_phase_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_motor_phase_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f75(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_motor_phase_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_motor_phase_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_motor_phase_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_motor_phase_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_motor_phase_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_motor_phase_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_release:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4426,7 +15648,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f76(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_alloc_mem(void) {
@@ -4512,8 +15734,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_reset_release_jac:(x[7],p[11])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -4531,7 +15753,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f77(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_alloc_mem(void) {
@@ -4596,7 +15818,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_jac_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -4617,8 +15839,3902 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_scales:(p[11])->(length_time_mass[3]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=1.;
+  a05=casadi_sq(a03);
+  a05=(a04+a05);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=(a06*a01);
+  a08=cos(a00);
+  a09=(a07*a08);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=(a10*a02);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a14=sin(a13);
+  a12=(a12*a14);
+  a14=(a00+a12);
+  a15=cos(a14);
+  a15=(a11*a15);
+  a09=(a09-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a02);
+  a08=(a16*a08);
+  a09=(a09+a08);
+  a08=casadi_sq(a09);
+  a05=(a05+a08);
+  a05=sqrt(a05);
+  a08=(a03/a05);
+  a17=arg[0]? arg[0][5] : 0;
+  a18=(a17*a09);
+  a19=arg[0]? arg[0][3] : 0;
+  a20=(a19*a03);
+  a18=(a18+a20);
+  a20=(a08*a18);
+  a21=(a09/a05);
+  a22=arg[1]? arg[1][5] : 0;
+  a23=arg[1]? arg[1][6] : 0;
+  a22=(a22+a23);
+  a06=casadi_sq(a06);
+  a06=(a06*a01);
+  a22=(a22+a06);
+  a06=casadi_sq(a10);
+  a06=(a06*a02);
+  a22=(a22+a06);
+  a06=casadi_sq(a15);
+  a06=(a06*a02);
+  a22=(a22+a06);
+  a06=-2.;
+  a06=(a06*a10);
+  a06=(a06*a15);
+  a06=(a06*a02);
+  a12=cos(a12);
+  a06=(a06*a12);
+  a22=(a22+a06);
+  a06=(a17*a22);
+  a19=(a19*a09);
+  a06=(a06+a19);
+  a19=arg[0]? arg[0][4] : 0;
+  a00=sin(a00);
+  a07=(a07*a00);
+  a14=sin(a14);
+  a11=(a11*a14);
+  a07=(a07-a11);
+  a16=(a16*a00);
+  a07=(a07+a16);
+  a16=(a19*a07);
+  a06=(a06+a16);
+  a16=(a21*a06);
+  a20=(a20+a16);
+  a16=(a09*a08);
+  a00=(a22*a21);
+  a16=(a16+a00);
+  a00=(a16*a08);
+  a09=(a09-a00);
+  a00=(a16/a05);
+  a11=(a08/a05);
+  a14=casadi_sq(a11);
+  a12=casadi_sq(a08);
+  a04=(a04-a12);
+  a12=casadi_sq(a04);
+  a14=(a14+a12);
+  a12=arg[1]? arg[1][11] : 0;
+  a02=casadi_sq(a12);
+  a14=(a14+a02);
+  a02=(a08*a21);
+  a15=casadi_sq(a02);
+  a14=(a14+a15);
+  a14=sqrt(a14);
+  a11=(a11/a14);
+  a15=(a00*a11);
+  a04=(a04/a14);
+  a10=(a09*a04);
+  a15=(a15+a10);
+  a12=(a12/a14);
+  a10=(a07*a12);
+  a15=(a15+a10);
+  a10=(a16*a21);
+  a22=(a22-a10);
+  a02=(a02/a14);
+  a10=(a22*a02);
+  a15=(a15-a10);
+  a10=(a15*a04);
+  a09=(a09-a10);
+  a10=(a15*a11);
+  a10=(a10-a00);
+  a00=(a07*a21);
+  a01=(a00/a05);
+  a23=(a01*a11);
+  a24=(a00*a08);
+  a25=(a24*a04);
+  a23=(a23-a25);
+  a25=(a03*a12);
+  a23=(a23+a25);
+  a21=(a00*a21);
+  a21=(a07-a21);
+  a25=(a21*a02);
+  a23=(a23-a25);
+  a11=(a23*a11);
+  a11=(a11-a01);
+  a01=casadi_sq(a11);
+  a25=(a23*a04);
+  a24=(a24+a25);
+  a25=casadi_sq(a24);
+  a01=(a01+a25);
+  a25=(a23*a12);
+  a25=(a03-a25);
+  a26=casadi_sq(a25);
+  a01=(a01+a26);
+  a26=(a23*a02);
+  a21=(a21+a26);
+  a26=casadi_sq(a21);
+  a01=(a01+a26);
+  a01=sqrt(a01);
+  a11=(a11/a01);
+  a26=(a10*a11);
+  a24=(a24/a01);
+  a27=(a09*a24);
+  a26=(a26-a27);
+  a27=(a15*a12);
+  a27=(a07-a27);
+  a25=(a25/a01);
+  a28=(a27*a25);
+  a26=(a26+a28);
+  a28=(a15*a02);
+  a22=(a22+a28);
+  a21=(a21/a01);
+  a28=(a22*a21);
+  a26=(a26+a28);
+  a28=(a26*a24);
+  a09=(a09+a28);
+  a11=(a26*a11);
+  a10=(a10-a11);
+  a10=casadi_sq(a10);
+  a11=casadi_sq(a09);
+  a10=(a10+a11);
+  a11=(a26*a25);
+  a27=(a27-a11);
+  a11=casadi_sq(a27);
+  a10=(a10+a11);
+  a11=(a26*a21);
+  a22=(a22-a11);
+  a11=casadi_sq(a22);
+  a10=(a10+a11);
+  a10=sqrt(a10);
+  a09=(a09/a10);
+  a09=(a09*a18);
+  a27=(a27/a10);
+  a17=(a17*a07);
+  a19=(a19*a03);
+  a17=(a17+a19);
+  a27=(a27*a17);
+  a09=(a09+a27);
+  a22=(a22/a10);
+  a22=(a22*a06);
+  a09=(a09+a22);
+  a09=(a09/a10);
+  a16=(a16*a09);
+  a20=(a20-a16);
+  a25=(a25*a17);
+  a24=(a24*a18);
+  a25=(a25-a24);
+  a21=(a21*a06);
+  a25=(a25+a21);
+  a26=(a26*a09);
+  a25=(a25-a26);
+  a25=(a25/a01);
+  a00=(a00*a25);
+  a20=(a20-a00);
+  a04=(a04*a18);
+  a12=(a12*a17);
+  a04=(a04+a12);
+  a02=(a02*a06);
+  a04=(a04-a02);
+  a15=(a15*a09);
+  a04=(a04-a15);
+  a23=(a23*a25);
+  a04=(a04-a23);
+  a04=(a04/a14);
+  a08=(a08*a04);
+  a20=(a20-a08);
+  a20=(a20/a05);
+  if (res[0]!=0) res[0][3]=a20;
+  if (res[0]!=0) res[0][4]=a25;
+  if (res[0]!=0) res[0][5]=a09;
+  if (res[0]!=0) res[0][6]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f78(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_release_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_release_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_release_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_release_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_release_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_release_stance_slip_neg_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  a000=1.;
+  if (res[0]!=0) res[0][0]=a000;
+  if (res[0]!=0) res[0][1]=a000;
+  if (res[0]!=0) res[0][2]=a000;
+  a001=arg[1]? arg[1][0] : 0;
+  a002=arg[1]? arg[1][1] : 0;
+  a003=(a001+a002);
+  a004=casadi_sq(a003);
+  a004=(a000+a004);
+  a005=arg[1]? arg[1][3] : 0;
+  a006=(a005*a001);
+  a007=arg[0]? arg[0][2] : 0;
+  a008=cos(a007);
+  a009=(a006*a008);
+  a010=arg[1]? arg[1][4] : 0;
+  a011=(a010*a002);
+  a012=arg[1]? arg[1][10] : 0;
+  a013=arg[0]? arg[0][6] : 0;
+  a014=sin(a013);
+  a014=(a012*a014);
+  a015=(a007+a014);
+  a016=cos(a015);
+  a017=(a011*a016);
+  a009=(a009-a017);
+  a017=arg[1]? arg[1][2] : 0;
+  a018=(a017*a002);
+  a008=(a018*a008);
+  a009=(a009+a008);
+  a008=casadi_sq(a009);
+  a004=(a004+a008);
+  a004=sqrt(a004);
+  a008=(a003/a004);
+  a019=arg[0]? arg[0][5] : 0;
+  a015=sin(a015);
+  a020=(a011*a015);
+  a007=sin(a007);
+  a006=(a006*a007);
+  a021=(a020-a006);
+  a018=(a018*a007);
+  a021=(a021-a018);
+  a007=(a019*a021);
+  a022=(a008*a007);
+  a023=(a019*a009);
+  a024=arg[0]? arg[0][3] : 0;
+  a025=(a024*a003);
+  a025=(a023+a025);
+  a026=(a008/a004);
+  a027=(a009+a009);
+  a028=(a027*a021);
+  a029=(a004+a004);
+  a028=(a028/a029);
+  a030=(a026*a028);
+  a031=(a025*a030);
+  a022=(a022-a031);
+  a031=arg[1]? arg[1][5] : 0;
+  a032=arg[1]? arg[1][6] : 0;
+  a031=(a031+a032);
+  a005=casadi_sq(a005);
+  a005=(a005*a001);
+  a031=(a031+a005);
+  a005=casadi_sq(a010);
+  a005=(a005*a002);
+  a031=(a031+a005);
+  a005=casadi_sq(a017);
+  a005=(a005*a002);
+  a031=(a031+a005);
+  a005=-2.;
+  a005=(a005*a010);
+  a005=(a005*a017);
+  a005=(a005*a002);
+  a002=cos(a014);
+  a002=(a005*a002);
+  a031=(a031+a002);
+  a002=(a019*a031);
+  a017=(a024*a009);
+  a002=(a002+a017);
+  a017=arg[0]? arg[0][4] : 0;
+  a006=(a006-a020);
+  a006=(a006+a018);
+  a018=(a017*a006);
+  a002=(a002+a018);
+  a018=(a021/a004);
+  a020=(a009/a004);
+  a010=(a020/a004);
+  a001=(a010*a028);
+  a018=(a018-a001);
+  a001=(a002*a018);
+  a032=(a024*a021);
+  a033=(a017*a009);
+  a032=(a032+a033);
+  a033=(a020*a032);
+  a001=(a001+a033);
+  a022=(a022+a001);
+  a001=(a009*a008);
+  a033=(a031*a020);
+  a001=(a001+a033);
+  a033=(a001*a008);
+  a033=(a009-a033);
+  a034=(a001/a004);
+  a035=casadi_sq(a026);
+  a036=casadi_sq(a008);
+  a036=(a000-a036);
+  a037=casadi_sq(a036);
+  a035=(a035+a037);
+  a037=arg[1]? arg[1][11] : 0;
+  a038=casadi_sq(a037);
+  a035=(a035+a038);
+  a038=(a008*a020);
+  a039=casadi_sq(a038);
+  a035=(a035+a039);
+  a035=sqrt(a035);
+  a039=(a026/a035);
+  a040=(a034*a039);
+  a041=(a036/a035);
+  a042=(a033*a041);
+  a040=(a040+a042);
+  a037=(a037/a035);
+  a042=(a006*a037);
+  a040=(a040+a042);
+  a042=(a001*a020);
+  a042=(a031-a042);
+  a043=(a038/a035);
+  a044=(a042*a043);
+  a040=(a040-a044);
+  a044=(a040*a041);
+  a044=(a033-a044);
+  a045=(a040*a039);
+  a045=(a045-a034);
+  a046=(a006*a020);
+  a047=(a046/a004);
+  a048=(a047*a039);
+  a049=(a046*a008);
+  a050=(a049*a041);
+  a048=(a048-a050);
+  a050=(a003*a037);
+  a048=(a048+a050);
+  a050=(a046*a020);
+  a050=(a006-a050);
+  a051=(a050*a043);
+  a048=(a048-a051);
+  a051=(a048*a039);
+  a051=(a051-a047);
+  a052=casadi_sq(a051);
+  a053=(a048*a041);
+  a053=(a049+a053);
+  a054=casadi_sq(a053);
+  a052=(a052+a054);
+  a054=(a048*a037);
+  a054=(a003-a054);
+  a055=casadi_sq(a054);
+  a052=(a052+a055);
+  a055=(a048*a043);
+  a055=(a050+a055);
+  a056=casadi_sq(a055);
+  a052=(a052+a056);
+  a052=sqrt(a052);
+  a056=(a051/a052);
+  a057=(a045*a056);
+  a058=(a053/a052);
+  a059=(a044*a058);
+  a057=(a057-a059);
+  a059=(a040*a037);
+  a059=(a006-a059);
+  a060=(a054/a052);
+  a061=(a059*a060);
+  a057=(a057+a061);
+  a061=(a040*a043);
+  a061=(a042+a061);
+  a062=(a055/a052);
+  a063=(a061*a062);
+  a057=(a057+a063);
+  a063=(a057*a058);
+  a063=(a044+a063);
+  a064=(a057*a056);
+  a064=(a045-a064);
+  a065=casadi_sq(a064);
+  a066=casadi_sq(a063);
+  a065=(a065+a066);
+  a066=(a057*a060);
+  a066=(a059-a066);
+  a067=casadi_sq(a066);
+  a065=(a065+a067);
+  a067=(a057*a062);
+  a067=(a061-a067);
+  a068=casadi_sq(a067);
+  a065=(a065+a068);
+  a065=sqrt(a065);
+  a068=(a063/a065);
+  a069=(a068*a025);
+  a070=(a066/a065);
+  a071=(a019*a006);
+  a072=(a017*a003);
+  a071=(a071+a072);
+  a072=(a070*a071);
+  a069=(a069+a072);
+  a072=(a067/a065);
+  a073=(a072*a002);
+  a069=(a069+a073);
+  a069=(a069/a065);
+  a073=(a008*a021);
+  a074=(a009*a030);
+  a073=(a073-a074);
+  a074=(a031*a018);
+  a073=(a073+a074);
+  a074=(a069*a073);
+  a075=(a008*a073);
+  a076=(a001*a030);
+  a075=(a075-a076);
+  a021=(a021-a075);
+  a075=(a073/a004);
+  a076=(a034/a004);
+  a077=(a076*a028);
+  a075=(a075-a077);
+  a077=(a039*a075);
+  a078=(a030/a004);
+  a079=(a026/a004);
+  a080=(a079*a028);
+  a078=(a078+a080);
+  a080=(a078/a035);
+  a081=(a039/a035);
+  a036=(a036+a036);
+  a082=(a008+a008);
+  a083=(a082*a030);
+  a084=(a036*a083);
+  a085=(a026+a026);
+  a078=(a085*a078);
+  a084=(a084-a078);
+  a038=(a038+a038);
+  a078=(a008*a018);
+  a086=(a020*a030);
+  a078=(a078-a086);
+  a086=(a038*a078);
+  a084=(a084+a086);
+  a086=(a035+a035);
+  a084=(a084/a086);
+  a087=(a081*a084);
+  a080=(a080+a087);
+  a087=(a034*a080);
+  a077=(a077-a087);
+  a087=(a041*a021);
+  a083=(a083/a035);
+  a088=(a041/a035);
+  a089=(a088*a084);
+  a083=(a083-a089);
+  a089=(a033*a083);
+  a087=(a087+a089);
+  a077=(a077+a087);
+  a087=(a037*a009);
+  a089=(a037/a035);
+  a090=(a089*a084);
+  a091=(a006*a090);
+  a087=(a087-a091);
+  a077=(a077+a087);
+  a078=(a078/a035);
+  a087=(a043/a035);
+  a091=(a087*a084);
+  a078=(a078-a091);
+  a091=(a042*a078);
+  a073=(a020*a073);
+  a092=(a001*a018);
+  a073=(a073+a092);
+  a092=(a043*a073);
+  a091=(a091-a092);
+  a077=(a077-a091);
+  a091=(a041*a077);
+  a092=(a040*a083);
+  a091=(a091+a092);
+  a021=(a021-a091);
+  a091=(a039*a077);
+  a092=(a040*a080);
+  a091=(a091-a092);
+  a091=(a091-a075);
+  a075=(a056*a091);
+  a092=(a020*a009);
+  a093=(a006*a018);
+  a093=(a092+a093);
+  a094=(a093/a004);
+  a095=(a047/a004);
+  a096=(a095*a028);
+  a094=(a094-a096);
+  a096=(a039*a094);
+  a097=(a047*a080);
+  a096=(a096-a097);
+  a097=(a008*a093);
+  a098=(a046*a030);
+  a097=(a097-a098);
+  a098=(a041*a097);
+  a099=(a049*a083);
+  a098=(a098+a099);
+  a096=(a096-a098);
+  a098=(a003*a090);
+  a096=(a096-a098);
+  a098=(a020*a093);
+  a018=(a046*a018);
+  a098=(a098+a018);
+  a098=(a009-a098);
+  a018=(a043*a098);
+  a099=(a050*a078);
+  a018=(a018+a099);
+  a096=(a096-a018);
+  a018=(a039*a096);
+  a080=(a048*a080);
+  a018=(a018-a080);
+  a018=(a018-a094);
+  a094=(a018/a052);
+  a080=(a056/a052);
+  a051=(a051+a051);
+  a018=(a051*a018);
+  a053=(a053+a053);
+  a099=(a041*a096);
+  a100=(a048*a083);
+  a099=(a099+a100);
+  a097=(a097+a099);
+  a099=(a053*a097);
+  a018=(a018+a099);
+  a054=(a054+a054);
+  a099=(a037*a096);
+  a100=(a048*a090);
+  a099=(a099-a100);
+  a100=(a054*a099);
+  a018=(a018-a100);
+  a055=(a055+a055);
+  a100=(a043*a096);
+  a101=(a048*a078);
+  a100=(a100+a101);
+  a098=(a098+a100);
+  a100=(a055*a098);
+  a018=(a018+a100);
+  a100=(a052+a052);
+  a018=(a018/a100);
+  a101=(a080*a018);
+  a094=(a094-a101);
+  a101=(a045*a094);
+  a075=(a075+a101);
+  a101=(a058*a021);
+  a097=(a097/a052);
+  a102=(a058/a052);
+  a103=(a102*a018);
+  a097=(a097-a103);
+  a103=(a044*a097);
+  a101=(a101+a103);
+  a075=(a075-a101);
+  a101=(a037*a077);
+  a103=(a040*a090);
+  a101=(a101-a103);
+  a101=(a009-a101);
+  a103=(a060*a101);
+  a099=(a099/a052);
+  a104=(a060/a052);
+  a105=(a104*a018);
+  a099=(a099+a105);
+  a105=(a059*a099);
+  a103=(a103-a105);
+  a075=(a075+a103);
+  a103=(a043*a077);
+  a105=(a040*a078);
+  a103=(a103+a105);
+  a103=(a103-a073);
+  a073=(a062*a103);
+  a098=(a098/a052);
+  a105=(a062/a052);
+  a106=(a105*a018);
+  a098=(a098-a106);
+  a106=(a061*a098);
+  a073=(a073+a106);
+  a075=(a075+a073);
+  a073=(a058*a075);
+  a106=(a057*a097);
+  a073=(a073+a106);
+  a021=(a021+a073);
+  a073=(a021/a065);
+  a106=(a068/a065);
+  a064=(a064+a064);
+  a107=(a056*a075);
+  a094=(a057*a094);
+  a107=(a107+a094);
+  a091=(a091-a107);
+  a091=(a064*a091);
+  a063=(a063+a063);
+  a021=(a063*a021);
+  a091=(a091+a021);
+  a066=(a066+a066);
+  a021=(a060*a075);
+  a107=(a057*a099);
+  a021=(a021-a107);
+  a101=(a101-a021);
+  a021=(a066*a101);
+  a091=(a091+a021);
+  a067=(a067+a067);
+  a021=(a062*a075);
+  a107=(a057*a098);
+  a021=(a021+a107);
+  a103=(a103-a021);
+  a021=(a067*a103);
+  a091=(a091+a021);
+  a021=(a065+a065);
+  a091=(a091/a021);
+  a107=(a106*a091);
+  a073=(a073-a107);
+  a073=(a025*a073);
+  a107=(a068*a007);
+  a073=(a073+a107);
+  a101=(a101/a065);
+  a107=(a070/a065);
+  a094=(a107*a091);
+  a101=(a101-a094);
+  a101=(a071*a101);
+  a094=(a070*a023);
+  a101=(a101+a094);
+  a073=(a073+a101);
+  a103=(a103/a065);
+  a101=(a072/a065);
+  a094=(a101*a091);
+  a103=(a103-a094);
+  a103=(a002*a103);
+  a094=(a072*a032);
+  a103=(a103+a094);
+  a073=(a073+a103);
+  a073=(a073/a065);
+  a103=(a069/a065);
+  a091=(a103*a091);
+  a073=(a073-a091);
+  a091=(a001*a073);
+  a074=(a074+a091);
+  a022=(a022-a074);
+  a074=(a060*a071);
+  a091=(a058*a025);
+  a074=(a074-a091);
+  a091=(a062*a002);
+  a074=(a074+a091);
+  a091=(a057*a069);
+  a074=(a074-a091);
+  a074=(a074/a052);
+  a093=(a074*a093);
+  a091=(a060*a023);
+  a099=(a071*a099);
+  a091=(a091-a099);
+  a097=(a025*a097);
+  a099=(a058*a007);
+  a097=(a097+a099);
+  a091=(a091-a097);
+  a098=(a002*a098);
+  a097=(a062*a032);
+  a098=(a098+a097);
+  a091=(a091+a098);
+  a075=(a069*a075);
+  a098=(a057*a073);
+  a075=(a075+a098);
+  a091=(a091-a075);
+  a091=(a091/a052);
+  a075=(a074/a052);
+  a018=(a075*a018);
+  a091=(a091-a018);
+  a018=(a046*a091);
+  a093=(a093+a018);
+  a022=(a022-a093);
+  a083=(a025*a083);
+  a007=(a041*a007);
+  a083=(a083+a007);
+  a023=(a037*a023);
+  a090=(a071*a090);
+  a023=(a023-a090);
+  a083=(a083+a023);
+  a078=(a002*a078);
+  a032=(a043*a032);
+  a078=(a078+a032);
+  a083=(a083-a078);
+  a077=(a069*a077);
+  a078=(a040*a073);
+  a077=(a077+a078);
+  a083=(a083-a077);
+  a096=(a074*a096);
+  a077=(a048*a091);
+  a096=(a096+a077);
+  a083=(a083-a096);
+  a083=(a083/a035);
+  a096=(a041*a025);
+  a077=(a037*a071);
+  a096=(a096+a077);
+  a077=(a043*a002);
+  a096=(a096-a077);
+  a077=(a040*a069);
+  a096=(a096-a077);
+  a077=(a048*a074);
+  a096=(a096-a077);
+  a096=(a096/a035);
+  a077=(a096/a035);
+  a084=(a077*a084);
+  a083=(a083-a084);
+  a083=(a008*a083);
+  a030=(a096*a030);
+  a083=(a083-a030);
+  a022=(a022-a083);
+  a022=(a022/a004);
+  a083=(a008*a025);
+  a030=(a020*a002);
+  a083=(a083+a030);
+  a030=(a001*a069);
+  a083=(a083-a030);
+  a030=(a046*a074);
+  a083=(a083-a030);
+  a030=(a008*a096);
+  a083=(a083-a030);
+  a083=(a083/a004);
+  a083=(a083/a004);
+  a028=(a083*a028);
+  a022=(a022-a028);
+  if (res[0]!=0) res[0][3]=a022;
+  if (res[0]!=0) res[0][4]=a091;
+  if (res[0]!=0) res[0][5]=a073;
+  a073=(a008*a003);
+  a073=(a073+a092);
+  a092=(a068*a003);
+  a091=(a072*a009);
+  a092=(a092+a091);
+  a092=(a092/a065);
+  a091=(a001*a092);
+  a073=(a073-a091);
+  a091=(a062*a009);
+  a022=(a058*a003);
+  a091=(a091-a022);
+  a022=(a057*a092);
+  a091=(a091-a022);
+  a091=(a091/a052);
+  a022=(a046*a091);
+  a073=(a073-a022);
+  a022=(a041*a003);
+  a028=(a043*a009);
+  a022=(a022-a028);
+  a028=(a040*a092);
+  a022=(a022-a028);
+  a028=(a048*a091);
+  a022=(a022-a028);
+  a022=(a022/a035);
+  a022=(a008*a022);
+  a073=(a073-a022);
+  a073=(a073/a004);
+  if (res[0]!=0) res[0][6]=a073;
+  if (res[0]!=0) res[0][7]=a091;
+  if (res[0]!=0) res[0][8]=a092;
+  a092=(a020*a006);
+  a091=(a070*a003);
+  a073=(a072*a006);
+  a091=(a091+a073);
+  a091=(a091/a065);
+  a073=(a001*a091);
+  a092=(a092-a073);
+  a073=(a060*a003);
+  a022=(a062*a006);
+  a073=(a073+a022);
+  a022=(a057*a091);
+  a073=(a073-a022);
+  a073=(a073/a052);
+  a022=(a046*a073);
+  a092=(a092-a022);
+  a022=(a037*a003);
+  a028=(a043*a006);
+  a022=(a022-a028);
+  a028=(a040*a091);
+  a022=(a022-a028);
+  a028=(a048*a073);
+  a022=(a022-a028);
+  a022=(a022/a035);
+  a022=(a008*a022);
+  a092=(a092-a022);
+  a092=(a092/a004);
+  if (res[0]!=0) res[0][9]=a092;
+  if (res[0]!=0) res[0][10]=a073;
+  if (res[0]!=0) res[0][11]=a091;
+  a091=(a008*a009);
+  a073=(a020*a031);
+  a091=(a091+a073);
+  a073=(a068*a009);
+  a092=(a070*a006);
+  a073=(a073+a092);
+  a092=(a072*a031);
+  a073=(a073+a092);
+  a073=(a073/a065);
+  a092=(a001*a073);
+  a091=(a091-a092);
+  a092=(a060*a006);
+  a022=(a058*a009);
+  a092=(a092-a022);
+  a022=(a062*a031);
+  a092=(a092+a022);
+  a022=(a057*a073);
+  a092=(a092-a022);
+  a092=(a092/a052);
+  a022=(a046*a092);
+  a091=(a091-a022);
+  a022=(a041*a009);
+  a028=(a037*a006);
+  a022=(a022+a028);
+  a028=(a043*a031);
+  a022=(a022-a028);
+  a028=(a040*a073);
+  a022=(a022-a028);
+  a028=(a048*a092);
+  a022=(a022-a028);
+  a022=(a022/a035);
+  a022=(a008*a022);
+  a091=(a091-a022);
+  a091=(a091/a004);
+  if (res[0]!=0) res[0][12]=a091;
+  if (res[0]!=0) res[0][13]=a092;
+  if (res[0]!=0) res[0][14]=a073;
+  a013=cos(a013);
+  a012=(a012*a013);
+  a015=(a015*a012);
+  a015=(a011*a015);
+  a013=(a019*a015);
+  a073=(a008*a013);
+  a027=(a027*a015);
+  a027=(a027/a029);
+  a026=(a026*a027);
+  a029=(a025*a026);
+  a073=(a073-a029);
+  a029=(a015/a004);
+  a010=(a010*a027);
+  a029=(a029-a010);
+  a010=(a002*a029);
+  a024=(a024*a015);
+  a014=sin(a014);
+  a014=(a014*a012);
+  a005=(a005*a014);
+  a014=(a019*a005);
+  a024=(a024-a014);
+  a016=(a016*a012);
+  a011=(a011*a016);
+  a017=(a017*a011);
+  a024=(a024-a017);
+  a017=(a020*a024);
+  a010=(a010+a017);
+  a073=(a073+a010);
+  a010=(a008*a015);
+  a009=(a009*a026);
+  a010=(a010-a009);
+  a031=(a031*a029);
+  a009=(a020*a005);
+  a031=(a031-a009);
+  a010=(a010+a031);
+  a031=(a069*a010);
+  a009=(a008*a010);
+  a017=(a001*a026);
+  a009=(a009-a017);
+  a015=(a015-a009);
+  a009=(a010/a004);
+  a076=(a076*a027);
+  a009=(a009-a076);
+  a076=(a039*a009);
+  a017=(a026/a004);
+  a079=(a079*a027);
+  a017=(a017+a079);
+  a079=(a017/a035);
+  a082=(a082*a026);
+  a036=(a036*a082);
+  a085=(a085*a017);
+  a036=(a036-a085);
+  a085=(a008*a029);
+  a017=(a020*a026);
+  a085=(a085-a017);
+  a038=(a038*a085);
+  a036=(a036+a038);
+  a036=(a036/a086);
+  a081=(a081*a036);
+  a079=(a079+a081);
+  a034=(a034*a079);
+  a076=(a076-a034);
+  a034=(a041*a015);
+  a082=(a082/a035);
+  a088=(a088*a036);
+  a082=(a082-a088);
+  a033=(a033*a082);
+  a034=(a034+a033);
+  a076=(a076+a034);
+  a034=(a037*a011);
+  a089=(a089*a036);
+  a033=(a006*a089);
+  a034=(a034+a033);
+  a076=(a076-a034);
+  a085=(a085/a035);
+  a087=(a087*a036);
+  a085=(a085-a087);
+  a042=(a042*a085);
+  a010=(a020*a010);
+  a087=(a001*a029);
+  a010=(a010+a087);
+  a005=(a005+a010);
+  a010=(a043*a005);
+  a042=(a042-a010);
+  a076=(a076-a042);
+  a042=(a041*a076);
+  a010=(a040*a082);
+  a042=(a042+a010);
+  a015=(a015-a042);
+  a042=(a039*a076);
+  a010=(a040*a079);
+  a042=(a042-a010);
+  a042=(a042-a009);
+  a009=(a056*a042);
+  a006=(a006*a029);
+  a010=(a020*a011);
+  a006=(a006-a010);
+  a010=(a006/a004);
+  a095=(a095*a027);
+  a010=(a010-a095);
+  a095=(a039*a010);
+  a047=(a047*a079);
+  a095=(a095-a047);
+  a047=(a008*a006);
+  a087=(a046*a026);
+  a047=(a047-a087);
+  a087=(a041*a047);
+  a049=(a049*a082);
+  a087=(a087+a049);
+  a095=(a095-a087);
+  a003=(a003*a089);
+  a095=(a095-a003);
+  a050=(a050*a085);
+  a020=(a020*a006);
+  a029=(a046*a029);
+  a020=(a020+a029);
+  a020=(a011+a020);
+  a029=(a043*a020);
+  a050=(a050-a029);
+  a095=(a095-a050);
+  a039=(a039*a095);
+  a079=(a048*a079);
+  a039=(a039-a079);
+  a039=(a039-a010);
+  a010=(a039/a052);
+  a051=(a051*a039);
+  a039=(a041*a095);
+  a079=(a048*a082);
+  a039=(a039+a079);
+  a047=(a047+a039);
+  a053=(a053*a047);
+  a051=(a051+a053);
+  a053=(a037*a095);
+  a039=(a048*a089);
+  a053=(a053-a039);
+  a054=(a054*a053);
+  a051=(a051-a054);
+  a054=(a043*a095);
+  a039=(a048*a085);
+  a054=(a054+a039);
+  a054=(a054-a020);
+  a055=(a055*a054);
+  a051=(a051+a055);
+  a051=(a051/a100);
+  a080=(a080*a051);
+  a010=(a010-a080);
+  a045=(a045*a010);
+  a009=(a009+a045);
+  a045=(a058*a015);
+  a047=(a047/a052);
+  a102=(a102*a051);
+  a047=(a047-a102);
+  a044=(a044*a047);
+  a045=(a045+a044);
+  a009=(a009-a045);
+  a045=(a037*a076);
+  a044=(a040*a089);
+  a045=(a045-a044);
+  a045=(a011+a045);
+  a044=(a060*a045);
+  a053=(a053/a052);
+  a104=(a104*a051);
+  a053=(a053+a104);
+  a059=(a059*a053);
+  a044=(a044+a059);
+  a009=(a009-a044);
+  a044=(a043*a076);
+  a059=(a040*a085);
+  a044=(a044+a059);
+  a044=(a044-a005);
+  a005=(a062*a044);
+  a054=(a054/a052);
+  a105=(a105*a051);
+  a054=(a054-a105);
+  a061=(a061*a054);
+  a005=(a005+a061);
+  a009=(a009+a005);
+  a005=(a058*a009);
+  a061=(a057*a047);
+  a005=(a005+a061);
+  a015=(a015+a005);
+  a005=(a015/a065);
+  a056=(a056*a009);
+  a010=(a057*a010);
+  a056=(a056+a010);
+  a042=(a042-a056);
+  a064=(a064*a042);
+  a063=(a063*a015);
+  a064=(a064+a063);
+  a063=(a060*a009);
+  a015=(a057*a053);
+  a063=(a063-a015);
+  a045=(a045+a063);
+  a066=(a066*a045);
+  a064=(a064-a066);
+  a066=(a062*a009);
+  a063=(a057*a054);
+  a066=(a066+a063);
+  a044=(a044-a066);
+  a067=(a067*a044);
+  a064=(a064+a067);
+  a064=(a064/a021);
+  a106=(a106*a064);
+  a005=(a005-a106);
+  a005=(a025*a005);
+  a068=(a068*a013);
+  a005=(a005+a068);
+  a045=(a045/a065);
+  a107=(a107*a064);
+  a045=(a045+a107);
+  a045=(a071*a045);
+  a019=(a019*a011);
+  a070=(a070*a019);
+  a045=(a045+a070);
+  a005=(a005-a045);
+  a044=(a044/a065);
+  a101=(a101*a064);
+  a044=(a044-a101);
+  a044=(a002*a044);
+  a072=(a072*a024);
+  a044=(a044+a072);
+  a005=(a005+a044);
+  a005=(a005/a065);
+  a103=(a103*a064);
+  a005=(a005-a103);
+  a001=(a001*a005);
+  a031=(a031+a001);
+  a073=(a073-a031);
+  a006=(a074*a006);
+  a054=(a002*a054);
+  a062=(a062*a024);
+  a054=(a054+a062);
+  a053=(a071*a053);
+  a060=(a060*a019);
+  a053=(a053+a060);
+  a047=(a025*a047);
+  a058=(a058*a013);
+  a047=(a047+a058);
+  a053=(a053+a047);
+  a054=(a054-a053);
+  a009=(a069*a009);
+  a057=(a057*a005);
+  a009=(a009+a057);
+  a054=(a054-a009);
+  a054=(a054/a052);
+  a075=(a075*a051);
+  a054=(a054-a075);
+  a046=(a046*a054);
+  a006=(a006+a046);
+  a073=(a073-a006);
+  a025=(a025*a082);
+  a041=(a041*a013);
+  a025=(a025+a041);
+  a071=(a071*a089);
+  a037=(a037*a019);
+  a071=(a071+a037);
+  a025=(a025-a071);
+  a002=(a002*a085);
+  a043=(a043*a024);
+  a002=(a002+a043);
+  a025=(a025-a002);
+  a069=(a069*a076);
+  a040=(a040*a005);
+  a069=(a069+a040);
+  a025=(a025-a069);
+  a074=(a074*a095);
+  a048=(a048*a054);
+  a074=(a074+a048);
+  a025=(a025-a074);
+  a025=(a025/a035);
+  a077=(a077*a036);
+  a025=(a025-a077);
+  a008=(a008*a025);
+  a096=(a096*a026);
+  a008=(a008-a096);
+  a073=(a073-a008);
+  a073=(a073/a004);
+  a083=(a083*a027);
+  a073=(a073-a083);
+  if (res[0]!=0) res[0][15]=a073;
+  if (res[0]!=0) res[0][16]=a054;
+  if (res[0]!=0) res[0][17]=a005;
+  if (res[0]!=0) res[0][18]=a000;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f79(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_release_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_release_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_release_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_release_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_release_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_release_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=1.;
+  a05=casadi_sq(a03);
+  a05=(a04+a05);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=(a06*a01);
+  a08=cos(a00);
+  a09=(a07*a08);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=(a10*a02);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a14=sin(a13);
+  a12=(a12*a14);
+  a14=(a00+a12);
+  a15=cos(a14);
+  a15=(a11*a15);
+  a09=(a09-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a02);
+  a08=(a16*a08);
+  a09=(a09+a08);
+  a08=casadi_sq(a09);
+  a05=(a05+a08);
+  a05=sqrt(a05);
+  a08=(a03/a05);
+  a17=arg[0]? arg[0][5] : 0;
+  a18=(a17*a09);
+  a19=arg[0]? arg[0][3] : 0;
+  a20=(a19*a03);
+  a18=(a18+a20);
+  a20=(a08*a18);
+  a21=(a09/a05);
+  a22=arg[1]? arg[1][5] : 0;
+  a23=arg[1]? arg[1][6] : 0;
+  a22=(a22+a23);
+  a06=casadi_sq(a06);
+  a06=(a06*a01);
+  a22=(a22+a06);
+  a06=casadi_sq(a10);
+  a06=(a06*a02);
+  a22=(a22+a06);
+  a06=casadi_sq(a15);
+  a06=(a06*a02);
+  a22=(a22+a06);
+  a06=-2.;
+  a06=(a06*a10);
+  a06=(a06*a15);
+  a06=(a06*a02);
+  a12=cos(a12);
+  a06=(a06*a12);
+  a22=(a22+a06);
+  a06=(a17*a22);
+  a19=(a19*a09);
+  a06=(a06+a19);
+  a19=arg[0]? arg[0][4] : 0;
+  a00=sin(a00);
+  a07=(a07*a00);
+  a14=sin(a14);
+  a11=(a11*a14);
+  a07=(a07-a11);
+  a16=(a16*a00);
+  a07=(a07+a16);
+  a16=(a19*a07);
+  a06=(a06+a16);
+  a16=(a21*a06);
+  a20=(a20+a16);
+  a16=(a09*a08);
+  a00=(a22*a21);
+  a16=(a16+a00);
+  a00=(a16*a08);
+  a09=(a09-a00);
+  a00=(a16/a05);
+  a11=(a08/a05);
+  a14=casadi_sq(a11);
+  a12=casadi_sq(a08);
+  a04=(a04-a12);
+  a12=casadi_sq(a04);
+  a14=(a14+a12);
+  a12=arg[1]? arg[1][11] : 0;
+  a02=casadi_sq(a12);
+  a14=(a14+a02);
+  a02=(a08*a21);
+  a15=casadi_sq(a02);
+  a14=(a14+a15);
+  a14=sqrt(a14);
+  a11=(a11/a14);
+  a15=(a00*a11);
+  a04=(a04/a14);
+  a10=(a09*a04);
+  a15=(a15+a10);
+  a12=(a12/a14);
+  a10=(a07*a12);
+  a15=(a15-a10);
+  a10=(a16*a21);
+  a22=(a22-a10);
+  a02=(a02/a14);
+  a10=(a22*a02);
+  a15=(a15-a10);
+  a10=(a15*a04);
+  a09=(a09-a10);
+  a10=(a15*a11);
+  a10=(a10-a00);
+  a00=(a07*a21);
+  a01=(a00/a05);
+  a23=(a01*a11);
+  a24=(a00*a08);
+  a25=(a24*a04);
+  a23=(a23-a25);
+  a25=(a03*a12);
+  a23=(a23-a25);
+  a21=(a00*a21);
+  a21=(a07-a21);
+  a25=(a21*a02);
+  a23=(a23-a25);
+  a11=(a23*a11);
+  a11=(a11-a01);
+  a01=casadi_sq(a11);
+  a25=(a23*a04);
+  a24=(a24+a25);
+  a25=casadi_sq(a24);
+  a01=(a01+a25);
+  a25=(a23*a12);
+  a25=(a03+a25);
+  a26=casadi_sq(a25);
+  a01=(a01+a26);
+  a26=(a23*a02);
+  a21=(a21+a26);
+  a26=casadi_sq(a21);
+  a01=(a01+a26);
+  a01=sqrt(a01);
+  a11=(a11/a01);
+  a26=(a10*a11);
+  a24=(a24/a01);
+  a27=(a09*a24);
+  a26=(a26-a27);
+  a27=(a15*a12);
+  a27=(a07+a27);
+  a25=(a25/a01);
+  a28=(a27*a25);
+  a26=(a26+a28);
+  a28=(a15*a02);
+  a22=(a22+a28);
+  a21=(a21/a01);
+  a28=(a22*a21);
+  a26=(a26+a28);
+  a28=(a26*a24);
+  a09=(a09+a28);
+  a11=(a26*a11);
+  a10=(a10-a11);
+  a10=casadi_sq(a10);
+  a11=casadi_sq(a09);
+  a10=(a10+a11);
+  a11=(a26*a25);
+  a27=(a27-a11);
+  a11=casadi_sq(a27);
+  a10=(a10+a11);
+  a11=(a26*a21);
+  a22=(a22-a11);
+  a11=casadi_sq(a22);
+  a10=(a10+a11);
+  a10=sqrt(a10);
+  a09=(a09/a10);
+  a09=(a09*a18);
+  a27=(a27/a10);
+  a17=(a17*a07);
+  a19=(a19*a03);
+  a17=(a17+a19);
+  a27=(a27*a17);
+  a09=(a09+a27);
+  a22=(a22/a10);
+  a22=(a22*a06);
+  a09=(a09+a22);
+  a09=(a09/a10);
+  a16=(a16*a09);
+  a20=(a20-a16);
+  a25=(a25*a17);
+  a24=(a24*a18);
+  a25=(a25-a24);
+  a21=(a21*a06);
+  a25=(a25+a21);
+  a26=(a26*a09);
+  a25=(a25-a26);
+  a25=(a25/a01);
+  a00=(a00*a25);
+  a20=(a20-a00);
+  a04=(a04*a18);
+  a12=(a12*a17);
+  a04=(a04-a12);
+  a02=(a02*a06);
+  a04=(a04-a02);
+  a15=(a15*a09);
+  a04=(a04-a15);
+  a23=(a23*a25);
+  a04=(a04-a23);
+  a04=(a04/a14);
+  a08=(a08*a04);
+  a20=(a20-a08);
+  a20=(a20/a05);
+  if (res[0]!=0) res[0][3]=a20;
+  if (res[0]!=0) res[0][4]=a25;
+  if (res[0]!=0) res[0][5]=a09;
+  if (res[0]!=0) res[0][6]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f80(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_release_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_release_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_release_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_release_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_release_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_release_stance_slip_pos_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  a000=1.;
+  if (res[0]!=0) res[0][0]=a000;
+  if (res[0]!=0) res[0][1]=a000;
+  if (res[0]!=0) res[0][2]=a000;
+  a001=arg[1]? arg[1][0] : 0;
+  a002=arg[1]? arg[1][1] : 0;
+  a003=(a001+a002);
+  a004=casadi_sq(a003);
+  a004=(a000+a004);
+  a005=arg[1]? arg[1][3] : 0;
+  a006=(a005*a001);
+  a007=arg[0]? arg[0][2] : 0;
+  a008=cos(a007);
+  a009=(a006*a008);
+  a010=arg[1]? arg[1][4] : 0;
+  a011=(a010*a002);
+  a012=arg[1]? arg[1][10] : 0;
+  a013=arg[0]? arg[0][6] : 0;
+  a014=sin(a013);
+  a014=(a012*a014);
+  a015=(a007+a014);
+  a016=cos(a015);
+  a017=(a011*a016);
+  a009=(a009-a017);
+  a017=arg[1]? arg[1][2] : 0;
+  a018=(a017*a002);
+  a008=(a018*a008);
+  a009=(a009+a008);
+  a008=casadi_sq(a009);
+  a004=(a004+a008);
+  a004=sqrt(a004);
+  a008=(a003/a004);
+  a019=arg[0]? arg[0][5] : 0;
+  a015=sin(a015);
+  a020=(a011*a015);
+  a007=sin(a007);
+  a006=(a006*a007);
+  a021=(a020-a006);
+  a018=(a018*a007);
+  a021=(a021-a018);
+  a007=(a019*a021);
+  a022=(a008*a007);
+  a023=(a019*a009);
+  a024=arg[0]? arg[0][3] : 0;
+  a025=(a024*a003);
+  a025=(a023+a025);
+  a026=(a008/a004);
+  a027=(a009+a009);
+  a028=(a027*a021);
+  a029=(a004+a004);
+  a028=(a028/a029);
+  a030=(a026*a028);
+  a031=(a025*a030);
+  a022=(a022-a031);
+  a031=arg[1]? arg[1][5] : 0;
+  a032=arg[1]? arg[1][6] : 0;
+  a031=(a031+a032);
+  a005=casadi_sq(a005);
+  a005=(a005*a001);
+  a031=(a031+a005);
+  a005=casadi_sq(a010);
+  a005=(a005*a002);
+  a031=(a031+a005);
+  a005=casadi_sq(a017);
+  a005=(a005*a002);
+  a031=(a031+a005);
+  a005=-2.;
+  a005=(a005*a010);
+  a005=(a005*a017);
+  a005=(a005*a002);
+  a002=cos(a014);
+  a002=(a005*a002);
+  a031=(a031+a002);
+  a002=(a019*a031);
+  a017=(a024*a009);
+  a002=(a002+a017);
+  a017=arg[0]? arg[0][4] : 0;
+  a006=(a006-a020);
+  a006=(a006+a018);
+  a018=(a017*a006);
+  a002=(a002+a018);
+  a018=(a021/a004);
+  a020=(a009/a004);
+  a010=(a020/a004);
+  a001=(a010*a028);
+  a018=(a018-a001);
+  a001=(a002*a018);
+  a032=(a024*a021);
+  a033=(a017*a009);
+  a032=(a032+a033);
+  a033=(a020*a032);
+  a001=(a001+a033);
+  a022=(a022+a001);
+  a001=(a009*a008);
+  a033=(a031*a020);
+  a001=(a001+a033);
+  a033=(a001*a008);
+  a033=(a009-a033);
+  a034=(a001/a004);
+  a035=casadi_sq(a026);
+  a036=casadi_sq(a008);
+  a036=(a000-a036);
+  a037=casadi_sq(a036);
+  a035=(a035+a037);
+  a037=arg[1]? arg[1][11] : 0;
+  a038=casadi_sq(a037);
+  a035=(a035+a038);
+  a038=(a008*a020);
+  a039=casadi_sq(a038);
+  a035=(a035+a039);
+  a035=sqrt(a035);
+  a039=(a026/a035);
+  a040=(a034*a039);
+  a041=(a036/a035);
+  a042=(a033*a041);
+  a040=(a040+a042);
+  a037=(a037/a035);
+  a042=(a006*a037);
+  a040=(a040-a042);
+  a042=(a001*a020);
+  a042=(a031-a042);
+  a043=(a038/a035);
+  a044=(a042*a043);
+  a040=(a040-a044);
+  a044=(a040*a041);
+  a044=(a033-a044);
+  a045=(a040*a039);
+  a045=(a045-a034);
+  a046=(a006*a020);
+  a047=(a046/a004);
+  a048=(a047*a039);
+  a049=(a046*a008);
+  a050=(a049*a041);
+  a048=(a048-a050);
+  a050=(a003*a037);
+  a048=(a048-a050);
+  a050=(a046*a020);
+  a050=(a006-a050);
+  a051=(a050*a043);
+  a048=(a048-a051);
+  a051=(a048*a039);
+  a051=(a051-a047);
+  a052=casadi_sq(a051);
+  a053=(a048*a041);
+  a053=(a049+a053);
+  a054=casadi_sq(a053);
+  a052=(a052+a054);
+  a054=(a048*a037);
+  a054=(a003+a054);
+  a055=casadi_sq(a054);
+  a052=(a052+a055);
+  a055=(a048*a043);
+  a055=(a050+a055);
+  a056=casadi_sq(a055);
+  a052=(a052+a056);
+  a052=sqrt(a052);
+  a056=(a051/a052);
+  a057=(a045*a056);
+  a058=(a053/a052);
+  a059=(a044*a058);
+  a057=(a057-a059);
+  a059=(a040*a037);
+  a059=(a006+a059);
+  a060=(a054/a052);
+  a061=(a059*a060);
+  a057=(a057+a061);
+  a061=(a040*a043);
+  a061=(a042+a061);
+  a062=(a055/a052);
+  a063=(a061*a062);
+  a057=(a057+a063);
+  a063=(a057*a058);
+  a063=(a044+a063);
+  a064=(a057*a056);
+  a064=(a045-a064);
+  a065=casadi_sq(a064);
+  a066=casadi_sq(a063);
+  a065=(a065+a066);
+  a066=(a057*a060);
+  a066=(a059-a066);
+  a067=casadi_sq(a066);
+  a065=(a065+a067);
+  a067=(a057*a062);
+  a067=(a061-a067);
+  a068=casadi_sq(a067);
+  a065=(a065+a068);
+  a065=sqrt(a065);
+  a068=(a063/a065);
+  a069=(a068*a025);
+  a070=(a066/a065);
+  a071=(a019*a006);
+  a072=(a017*a003);
+  a071=(a071+a072);
+  a072=(a070*a071);
+  a069=(a069+a072);
+  a072=(a067/a065);
+  a073=(a072*a002);
+  a069=(a069+a073);
+  a069=(a069/a065);
+  a073=(a008*a021);
+  a074=(a009*a030);
+  a073=(a073-a074);
+  a074=(a031*a018);
+  a073=(a073+a074);
+  a074=(a069*a073);
+  a075=(a008*a073);
+  a076=(a001*a030);
+  a075=(a075-a076);
+  a021=(a021-a075);
+  a075=(a073/a004);
+  a076=(a034/a004);
+  a077=(a076*a028);
+  a075=(a075-a077);
+  a077=(a039*a075);
+  a078=(a030/a004);
+  a079=(a026/a004);
+  a080=(a079*a028);
+  a078=(a078+a080);
+  a080=(a078/a035);
+  a081=(a039/a035);
+  a036=(a036+a036);
+  a082=(a008+a008);
+  a083=(a082*a030);
+  a084=(a036*a083);
+  a085=(a026+a026);
+  a078=(a085*a078);
+  a084=(a084-a078);
+  a038=(a038+a038);
+  a078=(a008*a018);
+  a086=(a020*a030);
+  a078=(a078-a086);
+  a086=(a038*a078);
+  a084=(a084+a086);
+  a086=(a035+a035);
+  a084=(a084/a086);
+  a087=(a081*a084);
+  a080=(a080+a087);
+  a087=(a034*a080);
+  a077=(a077-a087);
+  a087=(a041*a021);
+  a083=(a083/a035);
+  a088=(a041/a035);
+  a089=(a088*a084);
+  a083=(a083-a089);
+  a089=(a033*a083);
+  a087=(a087+a089);
+  a077=(a077+a087);
+  a087=(a037*a009);
+  a089=(a037/a035);
+  a090=(a089*a084);
+  a091=(a006*a090);
+  a087=(a087-a091);
+  a077=(a077-a087);
+  a078=(a078/a035);
+  a087=(a043/a035);
+  a091=(a087*a084);
+  a078=(a078-a091);
+  a091=(a042*a078);
+  a073=(a020*a073);
+  a092=(a001*a018);
+  a073=(a073+a092);
+  a092=(a043*a073);
+  a091=(a091-a092);
+  a077=(a077-a091);
+  a091=(a041*a077);
+  a092=(a040*a083);
+  a091=(a091+a092);
+  a021=(a021-a091);
+  a091=(a039*a077);
+  a092=(a040*a080);
+  a091=(a091-a092);
+  a091=(a091-a075);
+  a075=(a056*a091);
+  a092=(a020*a009);
+  a093=(a006*a018);
+  a093=(a092+a093);
+  a094=(a093/a004);
+  a095=(a047/a004);
+  a096=(a095*a028);
+  a094=(a094-a096);
+  a096=(a039*a094);
+  a097=(a047*a080);
+  a096=(a096-a097);
+  a097=(a008*a093);
+  a098=(a046*a030);
+  a097=(a097-a098);
+  a098=(a041*a097);
+  a099=(a049*a083);
+  a098=(a098+a099);
+  a096=(a096-a098);
+  a098=(a003*a090);
+  a096=(a096+a098);
+  a098=(a020*a093);
+  a018=(a046*a018);
+  a098=(a098+a018);
+  a098=(a009-a098);
+  a018=(a043*a098);
+  a099=(a050*a078);
+  a018=(a018+a099);
+  a096=(a096-a018);
+  a018=(a039*a096);
+  a080=(a048*a080);
+  a018=(a018-a080);
+  a018=(a018-a094);
+  a094=(a018/a052);
+  a080=(a056/a052);
+  a051=(a051+a051);
+  a018=(a051*a018);
+  a053=(a053+a053);
+  a099=(a041*a096);
+  a100=(a048*a083);
+  a099=(a099+a100);
+  a097=(a097+a099);
+  a099=(a053*a097);
+  a018=(a018+a099);
+  a054=(a054+a054);
+  a099=(a037*a096);
+  a100=(a048*a090);
+  a099=(a099-a100);
+  a100=(a054*a099);
+  a018=(a018+a100);
+  a055=(a055+a055);
+  a100=(a043*a096);
+  a101=(a048*a078);
+  a100=(a100+a101);
+  a098=(a098+a100);
+  a100=(a055*a098);
+  a018=(a018+a100);
+  a100=(a052+a052);
+  a018=(a018/a100);
+  a101=(a080*a018);
+  a094=(a094-a101);
+  a101=(a045*a094);
+  a075=(a075+a101);
+  a101=(a058*a021);
+  a097=(a097/a052);
+  a102=(a058/a052);
+  a103=(a102*a018);
+  a097=(a097-a103);
+  a103=(a044*a097);
+  a101=(a101+a103);
+  a075=(a075-a101);
+  a101=(a037*a077);
+  a103=(a040*a090);
+  a101=(a101-a103);
+  a101=(a009+a101);
+  a103=(a060*a101);
+  a099=(a099/a052);
+  a104=(a060/a052);
+  a105=(a104*a018);
+  a099=(a099-a105);
+  a105=(a059*a099);
+  a103=(a103+a105);
+  a075=(a075+a103);
+  a103=(a043*a077);
+  a105=(a040*a078);
+  a103=(a103+a105);
+  a103=(a103-a073);
+  a073=(a062*a103);
+  a098=(a098/a052);
+  a105=(a062/a052);
+  a106=(a105*a018);
+  a098=(a098-a106);
+  a106=(a061*a098);
+  a073=(a073+a106);
+  a075=(a075+a073);
+  a073=(a058*a075);
+  a106=(a057*a097);
+  a073=(a073+a106);
+  a021=(a021+a073);
+  a073=(a021/a065);
+  a106=(a068/a065);
+  a064=(a064+a064);
+  a107=(a056*a075);
+  a094=(a057*a094);
+  a107=(a107+a094);
+  a091=(a091-a107);
+  a091=(a064*a091);
+  a063=(a063+a063);
+  a021=(a063*a021);
+  a091=(a091+a021);
+  a066=(a066+a066);
+  a021=(a060*a075);
+  a107=(a057*a099);
+  a021=(a021+a107);
+  a101=(a101-a021);
+  a021=(a066*a101);
+  a091=(a091+a021);
+  a067=(a067+a067);
+  a021=(a062*a075);
+  a107=(a057*a098);
+  a021=(a021+a107);
+  a103=(a103-a021);
+  a021=(a067*a103);
+  a091=(a091+a021);
+  a021=(a065+a065);
+  a091=(a091/a021);
+  a107=(a106*a091);
+  a073=(a073-a107);
+  a073=(a025*a073);
+  a107=(a068*a007);
+  a073=(a073+a107);
+  a101=(a101/a065);
+  a107=(a070/a065);
+  a094=(a107*a091);
+  a101=(a101-a094);
+  a101=(a071*a101);
+  a094=(a070*a023);
+  a101=(a101+a094);
+  a073=(a073+a101);
+  a103=(a103/a065);
+  a101=(a072/a065);
+  a094=(a101*a091);
+  a103=(a103-a094);
+  a103=(a002*a103);
+  a094=(a072*a032);
+  a103=(a103+a094);
+  a073=(a073+a103);
+  a073=(a073/a065);
+  a103=(a069/a065);
+  a091=(a103*a091);
+  a073=(a073-a091);
+  a091=(a001*a073);
+  a074=(a074+a091);
+  a022=(a022-a074);
+  a074=(a060*a071);
+  a091=(a058*a025);
+  a074=(a074-a091);
+  a091=(a062*a002);
+  a074=(a074+a091);
+  a091=(a057*a069);
+  a074=(a074-a091);
+  a074=(a074/a052);
+  a093=(a074*a093);
+  a099=(a071*a099);
+  a091=(a060*a023);
+  a099=(a099+a091);
+  a097=(a025*a097);
+  a091=(a058*a007);
+  a097=(a097+a091);
+  a099=(a099-a097);
+  a098=(a002*a098);
+  a097=(a062*a032);
+  a098=(a098+a097);
+  a099=(a099+a098);
+  a075=(a069*a075);
+  a098=(a057*a073);
+  a075=(a075+a098);
+  a099=(a099-a075);
+  a099=(a099/a052);
+  a075=(a074/a052);
+  a018=(a075*a018);
+  a099=(a099-a018);
+  a018=(a046*a099);
+  a093=(a093+a018);
+  a022=(a022-a093);
+  a083=(a025*a083);
+  a007=(a041*a007);
+  a083=(a083+a007);
+  a023=(a037*a023);
+  a090=(a071*a090);
+  a023=(a023-a090);
+  a083=(a083-a023);
+  a078=(a002*a078);
+  a032=(a043*a032);
+  a078=(a078+a032);
+  a083=(a083-a078);
+  a077=(a069*a077);
+  a078=(a040*a073);
+  a077=(a077+a078);
+  a083=(a083-a077);
+  a096=(a074*a096);
+  a077=(a048*a099);
+  a096=(a096+a077);
+  a083=(a083-a096);
+  a083=(a083/a035);
+  a096=(a041*a025);
+  a077=(a037*a071);
+  a096=(a096-a077);
+  a077=(a043*a002);
+  a096=(a096-a077);
+  a077=(a040*a069);
+  a096=(a096-a077);
+  a077=(a048*a074);
+  a096=(a096-a077);
+  a096=(a096/a035);
+  a077=(a096/a035);
+  a084=(a077*a084);
+  a083=(a083-a084);
+  a083=(a008*a083);
+  a030=(a096*a030);
+  a083=(a083-a030);
+  a022=(a022-a083);
+  a022=(a022/a004);
+  a083=(a008*a025);
+  a030=(a020*a002);
+  a083=(a083+a030);
+  a030=(a001*a069);
+  a083=(a083-a030);
+  a030=(a046*a074);
+  a083=(a083-a030);
+  a030=(a008*a096);
+  a083=(a083-a030);
+  a083=(a083/a004);
+  a083=(a083/a004);
+  a028=(a083*a028);
+  a022=(a022-a028);
+  if (res[0]!=0) res[0][3]=a022;
+  if (res[0]!=0) res[0][4]=a099;
+  if (res[0]!=0) res[0][5]=a073;
+  a073=(a008*a003);
+  a073=(a073+a092);
+  a092=(a068*a003);
+  a099=(a072*a009);
+  a092=(a092+a099);
+  a092=(a092/a065);
+  a099=(a001*a092);
+  a073=(a073-a099);
+  a099=(a062*a009);
+  a022=(a058*a003);
+  a099=(a099-a022);
+  a022=(a057*a092);
+  a099=(a099-a022);
+  a099=(a099/a052);
+  a022=(a046*a099);
+  a073=(a073-a022);
+  a022=(a041*a003);
+  a028=(a043*a009);
+  a022=(a022-a028);
+  a028=(a040*a092);
+  a022=(a022-a028);
+  a028=(a048*a099);
+  a022=(a022-a028);
+  a022=(a022/a035);
+  a022=(a008*a022);
+  a073=(a073-a022);
+  a073=(a073/a004);
+  if (res[0]!=0) res[0][6]=a073;
+  if (res[0]!=0) res[0][7]=a099;
+  if (res[0]!=0) res[0][8]=a092;
+  a092=(a020*a006);
+  a099=(a070*a003);
+  a073=(a072*a006);
+  a099=(a099+a073);
+  a099=(a099/a065);
+  a073=(a001*a099);
+  a092=(a092-a073);
+  a073=(a060*a003);
+  a022=(a062*a006);
+  a073=(a073+a022);
+  a022=(a057*a099);
+  a073=(a073-a022);
+  a073=(a073/a052);
+  a022=(a046*a073);
+  a092=(a092-a022);
+  a022=(a037*a003);
+  a028=(a043*a006);
+  a022=(a022+a028);
+  a028=(a040*a099);
+  a022=(a022+a028);
+  a028=(a048*a073);
+  a022=(a022+a028);
+  a022=(a022/a035);
+  a022=(a008*a022);
+  a092=(a092+a022);
+  a092=(a092/a004);
+  if (res[0]!=0) res[0][9]=a092;
+  if (res[0]!=0) res[0][10]=a073;
+  if (res[0]!=0) res[0][11]=a099;
+  a099=(a008*a009);
+  a073=(a020*a031);
+  a099=(a099+a073);
+  a073=(a068*a009);
+  a092=(a070*a006);
+  a073=(a073+a092);
+  a092=(a072*a031);
+  a073=(a073+a092);
+  a073=(a073/a065);
+  a092=(a001*a073);
+  a099=(a099-a092);
+  a092=(a060*a006);
+  a022=(a058*a009);
+  a092=(a092-a022);
+  a022=(a062*a031);
+  a092=(a092+a022);
+  a022=(a057*a073);
+  a092=(a092-a022);
+  a092=(a092/a052);
+  a022=(a046*a092);
+  a099=(a099-a022);
+  a022=(a041*a009);
+  a028=(a037*a006);
+  a022=(a022-a028);
+  a028=(a043*a031);
+  a022=(a022-a028);
+  a028=(a040*a073);
+  a022=(a022-a028);
+  a028=(a048*a092);
+  a022=(a022-a028);
+  a022=(a022/a035);
+  a022=(a008*a022);
+  a099=(a099-a022);
+  a099=(a099/a004);
+  if (res[0]!=0) res[0][12]=a099;
+  if (res[0]!=0) res[0][13]=a092;
+  if (res[0]!=0) res[0][14]=a073;
+  a013=cos(a013);
+  a012=(a012*a013);
+  a015=(a015*a012);
+  a015=(a011*a015);
+  a013=(a019*a015);
+  a073=(a008*a013);
+  a027=(a027*a015);
+  a027=(a027/a029);
+  a026=(a026*a027);
+  a029=(a025*a026);
+  a073=(a073-a029);
+  a029=(a015/a004);
+  a010=(a010*a027);
+  a029=(a029-a010);
+  a010=(a002*a029);
+  a024=(a024*a015);
+  a014=sin(a014);
+  a014=(a014*a012);
+  a005=(a005*a014);
+  a014=(a019*a005);
+  a024=(a024-a014);
+  a016=(a016*a012);
+  a011=(a011*a016);
+  a017=(a017*a011);
+  a024=(a024-a017);
+  a017=(a020*a024);
+  a010=(a010+a017);
+  a073=(a073+a010);
+  a010=(a008*a015);
+  a009=(a009*a026);
+  a010=(a010-a009);
+  a031=(a031*a029);
+  a009=(a020*a005);
+  a031=(a031-a009);
+  a010=(a010+a031);
+  a031=(a069*a010);
+  a009=(a008*a010);
+  a017=(a001*a026);
+  a009=(a009-a017);
+  a015=(a015-a009);
+  a009=(a010/a004);
+  a076=(a076*a027);
+  a009=(a009-a076);
+  a076=(a039*a009);
+  a017=(a026/a004);
+  a079=(a079*a027);
+  a017=(a017+a079);
+  a079=(a017/a035);
+  a082=(a082*a026);
+  a036=(a036*a082);
+  a085=(a085*a017);
+  a036=(a036-a085);
+  a085=(a008*a029);
+  a017=(a020*a026);
+  a085=(a085-a017);
+  a038=(a038*a085);
+  a036=(a036+a038);
+  a036=(a036/a086);
+  a081=(a081*a036);
+  a079=(a079+a081);
+  a034=(a034*a079);
+  a076=(a076-a034);
+  a034=(a041*a015);
+  a082=(a082/a035);
+  a088=(a088*a036);
+  a082=(a082-a088);
+  a033=(a033*a082);
+  a034=(a034+a033);
+  a076=(a076+a034);
+  a034=(a037*a011);
+  a089=(a089*a036);
+  a033=(a006*a089);
+  a034=(a034+a033);
+  a076=(a076+a034);
+  a085=(a085/a035);
+  a087=(a087*a036);
+  a085=(a085-a087);
+  a042=(a042*a085);
+  a010=(a020*a010);
+  a087=(a001*a029);
+  a010=(a010+a087);
+  a005=(a005+a010);
+  a010=(a043*a005);
+  a042=(a042-a010);
+  a076=(a076-a042);
+  a042=(a041*a076);
+  a010=(a040*a082);
+  a042=(a042+a010);
+  a015=(a015-a042);
+  a042=(a039*a076);
+  a010=(a040*a079);
+  a042=(a042-a010);
+  a042=(a042-a009);
+  a009=(a056*a042);
+  a006=(a006*a029);
+  a010=(a020*a011);
+  a006=(a006-a010);
+  a010=(a006/a004);
+  a095=(a095*a027);
+  a010=(a010-a095);
+  a095=(a039*a010);
+  a047=(a047*a079);
+  a095=(a095-a047);
+  a047=(a008*a006);
+  a087=(a046*a026);
+  a047=(a047-a087);
+  a087=(a041*a047);
+  a049=(a049*a082);
+  a087=(a087+a049);
+  a095=(a095-a087);
+  a003=(a003*a089);
+  a095=(a095+a003);
+  a050=(a050*a085);
+  a020=(a020*a006);
+  a029=(a046*a029);
+  a020=(a020+a029);
+  a020=(a011+a020);
+  a029=(a043*a020);
+  a050=(a050-a029);
+  a095=(a095-a050);
+  a039=(a039*a095);
+  a079=(a048*a079);
+  a039=(a039-a079);
+  a039=(a039-a010);
+  a010=(a039/a052);
+  a051=(a051*a039);
+  a039=(a041*a095);
+  a079=(a048*a082);
+  a039=(a039+a079);
+  a047=(a047+a039);
+  a053=(a053*a047);
+  a051=(a051+a053);
+  a053=(a037*a095);
+  a039=(a048*a089);
+  a053=(a053-a039);
+  a054=(a054*a053);
+  a051=(a051+a054);
+  a054=(a043*a095);
+  a039=(a048*a085);
+  a054=(a054+a039);
+  a054=(a054-a020);
+  a055=(a055*a054);
+  a051=(a051+a055);
+  a051=(a051/a100);
+  a080=(a080*a051);
+  a010=(a010-a080);
+  a045=(a045*a010);
+  a009=(a009+a045);
+  a045=(a058*a015);
+  a047=(a047/a052);
+  a102=(a102*a051);
+  a047=(a047-a102);
+  a044=(a044*a047);
+  a045=(a045+a044);
+  a009=(a009-a045);
+  a045=(a037*a076);
+  a044=(a040*a089);
+  a045=(a045-a044);
+  a045=(a045-a011);
+  a044=(a060*a045);
+  a053=(a053/a052);
+  a104=(a104*a051);
+  a053=(a053-a104);
+  a059=(a059*a053);
+  a044=(a044+a059);
+  a009=(a009+a044);
+  a044=(a043*a076);
+  a059=(a040*a085);
+  a044=(a044+a059);
+  a044=(a044-a005);
+  a005=(a062*a044);
+  a054=(a054/a052);
+  a105=(a105*a051);
+  a054=(a054-a105);
+  a061=(a061*a054);
+  a005=(a005+a061);
+  a009=(a009+a005);
+  a005=(a058*a009);
+  a061=(a057*a047);
+  a005=(a005+a061);
+  a015=(a015+a005);
+  a005=(a015/a065);
+  a056=(a056*a009);
+  a010=(a057*a010);
+  a056=(a056+a010);
+  a042=(a042-a056);
+  a064=(a064*a042);
+  a063=(a063*a015);
+  a064=(a064+a063);
+  a063=(a060*a009);
+  a015=(a057*a053);
+  a063=(a063+a015);
+  a045=(a045-a063);
+  a066=(a066*a045);
+  a064=(a064+a066);
+  a066=(a062*a009);
+  a063=(a057*a054);
+  a066=(a066+a063);
+  a044=(a044-a066);
+  a067=(a067*a044);
+  a064=(a064+a067);
+  a064=(a064/a021);
+  a106=(a106*a064);
+  a005=(a005-a106);
+  a005=(a025*a005);
+  a068=(a068*a013);
+  a005=(a005+a068);
+  a045=(a045/a065);
+  a107=(a107*a064);
+  a045=(a045-a107);
+  a045=(a071*a045);
+  a019=(a019*a011);
+  a070=(a070*a019);
+  a045=(a045-a070);
+  a005=(a005+a045);
+  a044=(a044/a065);
+  a101=(a101*a064);
+  a044=(a044-a101);
+  a044=(a002*a044);
+  a072=(a072*a024);
+  a044=(a044+a072);
+  a005=(a005+a044);
+  a005=(a005/a065);
+  a103=(a103*a064);
+  a005=(a005-a103);
+  a001=(a001*a005);
+  a031=(a031+a001);
+  a073=(a073-a031);
+  a006=(a074*a006);
+  a053=(a071*a053);
+  a060=(a060*a019);
+  a053=(a053-a060);
+  a047=(a025*a047);
+  a058=(a058*a013);
+  a047=(a047+a058);
+  a053=(a053-a047);
+  a054=(a002*a054);
+  a062=(a062*a024);
+  a054=(a054+a062);
+  a053=(a053+a054);
+  a009=(a069*a009);
+  a057=(a057*a005);
+  a009=(a009+a057);
+  a053=(a053-a009);
+  a053=(a053/a052);
+  a075=(a075*a051);
+  a053=(a053-a075);
+  a046=(a046*a053);
+  a006=(a006+a046);
+  a073=(a073-a006);
+  a025=(a025*a082);
+  a041=(a041*a013);
+  a025=(a025+a041);
+  a071=(a071*a089);
+  a037=(a037*a019);
+  a071=(a071+a037);
+  a025=(a025+a071);
+  a002=(a002*a085);
+  a043=(a043*a024);
+  a002=(a002+a043);
+  a025=(a025-a002);
+  a069=(a069*a076);
+  a040=(a040*a005);
+  a069=(a069+a040);
+  a025=(a025-a069);
+  a074=(a074*a095);
+  a048=(a048*a053);
+  a074=(a074+a048);
+  a025=(a025-a074);
+  a025=(a025/a035);
+  a077=(a077*a036);
+  a025=(a025-a077);
+  a008=(a008*a025);
+  a096=(a096*a026);
+  a008=(a008-a096);
+  a073=(a073-a008);
+  a073=(a073/a004);
+  a083=(a083*a027);
+  a073=(a073-a083);
+  if (res[0]!=0) res[0][15]=a073;
+  if (res[0]!=0) res[0][16]=a053;
+  if (res[0]!=0) res[0][17]=a005;
+  if (res[0]!=0) res[0][18]=a000;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f81(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_release_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_release_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_release_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_release_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_release_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_release_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_neg_begins:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f82(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_neg_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_neg_begins_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f83(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_neg_reverses:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f84(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_neg_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_neg_reverses_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f85(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_neg_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_neg_sticks:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f86(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_sticks_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_sticks_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_sticks_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_sticks_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_sticks_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_sticks_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_neg_sticks_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_sticks_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_sticks_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_sticks_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_sticks_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_neg_sticks_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f87(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_neg_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_pos_begins:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f88(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_pos_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_pos_begins_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f89(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_pos_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_pos_reverses:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f90(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_pos_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_pos_reverses_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f91(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_pos_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_pos_sticks:(x[7],p[12])->(x_plus[7]) */
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f92(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_sticks_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_sticks_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_sticks_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_sticks_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_sticks_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_sticks_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_pos_sticks_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_sticks_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_sticks_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_sticks_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_sticks_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_pos_sticks_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f93(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_pos_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_scales:(p[12])->(length_time_mass[3]) */
+static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4636,7 +19752,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f94(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales_alloc_mem(void) {
@@ -4720,8 +19836,8 @@ CASADI_SYMBOL_EXPORT int dsac_scales_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* dsac_section_phase_from_state:(x[7],p[11])->(s[2]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_from_state:(x[7],p[12])->(s[2]) */
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4734,7 +19850,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f95(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_alloc_mem(void) {
@@ -4799,7 +19915,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_from_state_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_from_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -4820,8 +19936,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_section_phase_search_box:(p[11])->(low[2],high[2]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_search_box:(p[12])->(low[2],high[2]) */
+static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4841,7 +19957,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f96(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_alloc_mem(void) {
@@ -4905,8 +20021,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_search_box_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_search_box_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
-    case 1: return casadi_s13;
+    case 0: return casadi_s9;
+    case 1: return casadi_s9;
     default: return 0;
   }
 }
@@ -4927,8 +20043,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_section_phase_to_state:(s[2],p[11])->(x[7]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_to_state:(s[2],p[12])->(x[7]) */
+static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4950,7 +20066,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f97(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_alloc_mem(void) {
@@ -5007,7 +20123,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_phase_to_state_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_to_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s9;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -5036,8 +20152,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_section_release_from_state:(x[7],p[11])->(s[3]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_from_state:(x[7],p[12])->(s[3]) */
+static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5052,7 +20168,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f98(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_alloc_mem(void) {
@@ -5138,8 +20254,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_section_release_search_box:(p[11])->(low[3],high[3]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_search_box:(p[12])->(low[3],high[3]) */
+static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5163,7 +20279,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f99(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_alloc_mem(void) {
@@ -5249,8 +20365,342 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_section_release_to_state:(s[3],p[11])->(x[7]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_from_state:(x[7],p[12])->(s[4]) */
+static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f100(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_section_release_sliding_from_state_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_section_release_sliding_from_state_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_section_release_sliding_from_state_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_section_release_sliding_from_state_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_section_release_sliding_from_state_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_section_release_sliding_from_state_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_section_release_sliding_from_state_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_section_release_sliding_from_state_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_section_release_sliding_from_state_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "s";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_from_state_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_from_state_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s16;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_section_release_sliding_search_box:(p[12])->(low[4],high[4]) */
+static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=2.0000000000000001e-01;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=-6.9999999999999996e-01;
+  a1=arg[0]? arg[0][9] : 0;
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=-5.0000000000000000e-01;
+  a2=arg[0]? arg[0][7] : 0;
+  a0=(a0*a2);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][2]=a0;
+  a0=0.;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=9.0000000000000002e-01;
+  if (res[1]!=0) res[1][0]=a0;
+  a0=-1.0000000000000001e-01;
+  a0=(a0*a1);
+  if (res[1]!=0) res[1][1]=a0;
+  a0=5.0000000000000000e-01;
+  a0=(a0*a2);
+  a0=(a0*a1);
+  if (res[1]!=0) res[1][2]=a0;
+  a0=6.2831853071795862e+00;
+  if (res[1]!=0) res[1][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f101(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_section_release_sliding_search_box_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_section_release_sliding_search_box_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_section_release_sliding_search_box_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_section_release_sliding_search_box_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_section_release_sliding_search_box_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_section_release_sliding_search_box_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_section_release_sliding_search_box_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_section_release_sliding_search_box_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_section_release_sliding_search_box_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "low";
+    case 1: return "high";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_search_box_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_search_box_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s16;
+    case 1: return casadi_s16;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_section_release_sliding_to_state:(s[4],p[12])->(x[7]) */
+static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1]? arg[1][7] : 0;
+  a0=(-a0);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=0.;
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f102(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_section_release_sliding_to_state_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_section_release_sliding_to_state_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_section_release_sliding_to_state_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_section_release_sliding_to_state_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_section_release_sliding_to_state_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_section_release_sliding_to_state_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_section_release_sliding_to_state_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_section_release_sliding_to_state_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "s";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_section_release_sliding_to_state_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_to_state_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s16;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_to_state_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_section_release_to_state:(s[3],p[12])->(x[7]) */
+static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5272,7 +20722,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f103(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_alloc_mem(void) {
@@ -5358,8 +20808,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_stance_base:(x[7],p[11])->(base[6]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_base:(x[7],p[12])->(base[6]) */
+static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5380,7 +20830,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f104(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base_alloc_mem(void) {
@@ -5466,8 +20916,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_base_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_stance_bias:(x[7],p[11])->(h[3]) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_bias:(x[7],p[12])->(h[3]) */
+static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5602,7 +21052,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f105(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias_alloc_mem(void) {
@@ -5688,8 +21138,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_bias_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_stance_contact_force:(x[7],p[11])->(lambda[2],lambda_nt[2]) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_contact_force:(x[7],p[12])->(lambda[2],lambda_nt[2]) */
+static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5855,7 +21305,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f106(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_alloc_mem(void) {
@@ -5921,8 +21371,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_contact_force_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
-    case 1: return casadi_s13;
+    case 0: return casadi_s9;
+    case 1: return casadi_s9;
     default: return 0;
   }
 }
@@ -5943,8 +21393,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_drawing:(x[7],p[11])->(points[10]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_drawing:(x[7],p[12])->(points[10]) */
+static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5992,7 +21442,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f107(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_drawing_alloc_mem(void) {
@@ -6057,7 +21507,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_drawing_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -6078,8 +21528,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_drawing_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_stance_energy:(x[7],p[11])->(E) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_energy:(x[7],p[12])->(E) */
+static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6239,7 +21689,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f108(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy_alloc_mem(void) {
@@ -6325,8 +21775,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_energy_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_stance_kinematics:(x[7],p[11])->(bodies[12]) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_kinematics:(x[7],p[12])->(bodies[12]) */
+static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6402,7 +21852,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f109(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_alloc_mem(void) {
@@ -6467,7 +21917,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_kinematics_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s0;
     default: return 0;
   }
 }
@@ -6488,8 +21938,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_stance_mass_matrix:(x[7],p[11])->(M[3x3]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_mass_matrix:(x[7],p[12])->(M[3x3]) */
+static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6557,7 +22007,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f110(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_alloc_mem(void) {
@@ -6622,7 +22072,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_mass_matrix_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -6643,8 +22093,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_stance_max_duration:(p[11])->(T_max) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_max_duration:(p[12])->(T_max) */
+static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6657,7 +22107,7 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
+  return casadi_f111(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_alloc_mem(void) {
@@ -6741,8 +22191,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_motor:(x[7],p[11])->(torque,power) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_motor:(x[7],p[12])->(torque,power) */
+static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6857,7 +22307,7 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f112(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor_alloc_mem(void) {
@@ -6945,8 +22395,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_motor_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_stance_rhs:(x[7],p[11])->(xdot[7]) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_rhs:(x[7],p[12])->(xdot[7]) */
+static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7052,7 +22502,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f113(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_alloc_mem(void) {
@@ -7138,8 +22588,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_stance_rhs_nd:(xhat[7],groups[8])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7356,7 +22806,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f114(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_alloc_mem(void) {
@@ -7415,7 +22865,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_rhs_nd_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s4;
+    case 1: return casadi_s7;
     default: return 0;
   }
 }
@@ -7423,7 +22873,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_in(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s13;
+    case 1: return casadi_s9;
     default: return 0;
   }
 }
@@ -7444,8 +22894,5734 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_stance_state_scale:(p[11])->(scale[7]) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_base:(x[7],p[12])->(base[6]) */
+static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f115(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_base_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_base_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_base_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_base_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_base_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_base_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_neg_base_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_base_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_base_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "base";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_base_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_base_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_neg_bias:(x[7],p[12])->(h[3]) */
+static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27;
+  a00=arg[1]? arg[1][4] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][5] : 0;
+  a04=casadi_sq(a03);
+  a02=(a02*a04);
+  a05=arg[0]? arg[0][2] : 0;
+  a06=arg[1]? arg[1][10] : 0;
+  a07=arg[0]? arg[0][6] : 0;
+  a08=sin(a07);
+  a09=(a06*a08);
+  a10=(a05+a09);
+  a11=sin(a10);
+  a12=(a02*a11);
+  a13=arg[1]? arg[1][3] : 0;
+  a14=arg[1]? arg[1][0] : 0;
+  a15=(a13*a14);
+  a15=(a15*a04);
+  a16=sin(a05);
+  a17=(a15*a16);
+  a12=(a12-a17);
+  a17=arg[1]? arg[1][2] : 0;
+  a18=(a17*a01);
+  a18=(a18*a04);
+  a04=(a18*a16);
+  a12=(a12-a04);
+  a04=(a06*a00);
+  a19=(a04*a01);
+  a20=arg[1]? arg[1][9] : 0;
+  a21=casadi_sq(a20);
+  a19=(a19*a21);
+  a19=(a19*a08);
+  a10=cos(a10);
+  a22=(a19*a10);
+  a12=(a12+a22);
+  a22=casadi_sq(a06);
+  a22=(a22*a00);
+  a23=(a22*a01);
+  a23=(a23*a21);
+  a24=(a23*a11);
+  a07=cos(a07);
+  a25=casadi_sq(a07);
+  a24=(a24*a25);
+  a12=(a12+a24);
+  a24=2.;
+  a24=(a24*a06);
+  a24=(a24*a00);
+  a26=(a24*a01);
+  a26=(a26*a20);
+  a26=(a26*a03);
+  a26=(a26*a11);
+  a26=(a26*a07);
+  a12=(a12+a26);
+  if (res[0]!=0) res[0][0]=a12;
+  a12=arg[1]? arg[1][8] : 0;
+  a26=(a12*a14);
+  a27=(a12*a01);
+  a26=(a26+a27);
+  a05=cos(a05);
+  a15=(a15*a05);
+  a26=(a26+a15);
+  a02=(a02*a10);
+  a26=(a26-a02);
+  a18=(a18*a05);
+  a26=(a26+a18);
+  a19=(a19*a11);
+  a26=(a26+a19);
+  a23=(a23*a25);
+  a23=(a23*a10);
+  a26=(a26-a23);
+  a23=-2.;
+  a23=(a23*a06);
+  a23=(a23*a00);
+  a23=(a23*a01);
+  a23=(a23*a20);
+  a23=(a23*a03);
+  a23=(a23*a07);
+  a23=(a23*a10);
+  a26=(a26+a23);
+  if (res[0]!=0) res[0][1]=a26;
+  a13=(a13*a12);
+  a13=(a13*a14);
+  a13=(a13*a16);
+  a14=arg[1]? arg[1][6] : 0;
+  a14=(a06*a14);
+  a14=(a14*a21);
+  a14=(a14*a08);
+  a13=(a13-a14);
+  a14=(a00*a12);
+  a14=(a14*a01);
+  a14=(a14*a11);
+  a13=(a13-a14);
+  a12=(a12*a17);
+  a12=(a12*a01);
+  a12=(a12*a16);
+  a13=(a13+a12);
+  a00=casadi_sq(a00);
+  a06=(a06*a00);
+  a06=(a06*a01);
+  a06=(a06*a21);
+  a06=(a06*a08);
+  a13=(a13-a06);
+  a04=(a04*a17);
+  a04=(a04*a01);
+  a04=(a04*a21);
+  a04=(a04*a08);
+  a08=cos(a09);
+  a04=(a04*a08);
+  a13=(a13+a04);
+  a22=(a22*a17);
+  a22=(a22*a01);
+  a22=(a22*a21);
+  a09=sin(a09);
+  a22=(a22*a09);
+  a22=(a22*a25);
+  a13=(a13+a22);
+  a24=(a24*a17);
+  a24=(a24*a01);
+  a24=(a24*a20);
+  a24=(a24*a03);
+  a24=(a24*a09);
+  a24=(a24*a07);
+  a13=(a13+a24);
+  if (res[0]!=0) res[0][2]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f116(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_bias_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_bias_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_bias_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_bias_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_bias_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_bias_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_neg_bias_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_bias_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_bias_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_bias_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_bias_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_neg_contact_force:(x[7],p[12])->(lambda[2],lambda_nt[2]) */
+static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00+a01);
+  a03=1.;
+  a04=casadi_sq(a02);
+  a04=(a03+a04);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=(a05*a00);
+  a07=arg[0]? arg[0][2] : 0;
+  a08=cos(a07);
+  a09=(a06*a08);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=(a10*a01);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a14=sin(a13);
+  a15=(a12*a14);
+  a16=(a07+a15);
+  a17=cos(a16);
+  a18=(a11*a17);
+  a09=(a09-a18);
+  a18=arg[1]? arg[1][2] : 0;
+  a19=(a18*a01);
+  a20=(a19*a08);
+  a09=(a09+a20);
+  a20=casadi_sq(a09);
+  a04=(a04+a20);
+  a04=sqrt(a04);
+  a20=(a02/a04);
+  a21=(a09/a04);
+  a22=(a20*a21);
+  a23=(a20/a04);
+  a24=casadi_sq(a23);
+  a25=casadi_sq(a20);
+  a03=(a03-a25);
+  a25=casadi_sq(a03);
+  a24=(a24+a25);
+  a25=arg[1]? arg[1][11] : 0;
+  a26=casadi_sq(a25);
+  a24=(a24+a26);
+  a26=casadi_sq(a22);
+  a24=(a24+a26);
+  a24=sqrt(a24);
+  a22=(a22/a24);
+  a26=arg[1]? arg[1][8] : 0;
+  a27=(a05*a26);
+  a27=(a27*a00);
+  a07=sin(a07);
+  a27=(a27*a07);
+  a28=arg[1]? arg[1][6] : 0;
+  a29=(a12*a28);
+  a30=arg[1]? arg[1][9] : 0;
+  a31=casadi_sq(a30);
+  a29=(a29*a31);
+  a29=(a29*a14);
+  a27=(a27-a29);
+  a29=(a10*a26);
+  a29=(a29*a01);
+  a16=sin(a16);
+  a29=(a29*a16);
+  a27=(a27-a29);
+  a29=(a26*a18);
+  a29=(a29*a01);
+  a29=(a29*a07);
+  a27=(a27+a29);
+  a29=casadi_sq(a10);
+  a32=(a12*a29);
+  a32=(a32*a01);
+  a32=(a32*a31);
+  a32=(a32*a14);
+  a27=(a27-a32);
+  a32=(a12*a10);
+  a33=(a32*a18);
+  a33=(a33*a01);
+  a33=(a33*a31);
+  a33=(a33*a14);
+  a34=cos(a15);
+  a33=(a33*a34);
+  a27=(a27+a33);
+  a33=casadi_sq(a12);
+  a33=(a33*a10);
+  a35=(a33*a18);
+  a35=(a35*a01);
+  a35=(a35*a31);
+  a15=sin(a15);
+  a35=(a35*a15);
+  a13=cos(a13);
+  a36=casadi_sq(a13);
+  a35=(a35*a36);
+  a27=(a27+a35);
+  a35=2.;
+  a35=(a35*a12);
+  a35=(a35*a10);
+  a37=(a35*a18);
+  a37=(a37*a01);
+  a37=(a37*a30);
+  a38=arg[0]? arg[0][5] : 0;
+  a37=(a37*a38);
+  a37=(a37*a15);
+  a37=(a37*a13);
+  a27=(a27+a37);
+  a37=(a22*a27);
+  a03=(a03/a24);
+  a15=casadi_sq(a38);
+  a39=(a11*a15);
+  a40=(a39*a16);
+  a41=(a06*a15);
+  a42=(a41*a07);
+  a40=(a40-a42);
+  a15=(a19*a15);
+  a42=(a15*a07);
+  a40=(a40-a42);
+  a32=(a32*a01);
+  a32=(a32*a31);
+  a32=(a32*a14);
+  a14=(a32*a17);
+  a40=(a40+a14);
+  a33=(a33*a01);
+  a33=(a33*a31);
+  a31=(a33*a16);
+  a31=(a31*a36);
+  a40=(a40+a31);
+  a35=(a35*a01);
+  a35=(a35*a30);
+  a35=(a35*a38);
+  a35=(a35*a16);
+  a35=(a35*a13);
+  a40=(a40+a35);
+  a35=(a03*a40);
+  a31=(a25/a24);
+  a14=(a26*a00);
+  a26=(a26*a01);
+  a14=(a14+a26);
+  a41=(a41*a08);
+  a14=(a14+a41);
+  a39=(a39*a17);
+  a14=(a14-a39);
+  a15=(a15*a08);
+  a14=(a14+a15);
+  a32=(a32*a16);
+  a14=(a14+a32);
+  a33=(a33*a36);
+  a33=(a33*a17);
+  a14=(a14-a33);
+  a33=-2.;
+  a12=(a33*a12);
+  a12=(a12*a10);
+  a12=(a12*a01);
+  a12=(a12*a30);
+  a12=(a12*a38);
+  a12=(a12*a13);
+  a12=(a12*a17);
+  a14=(a14+a12);
+  a12=(a31*a14);
+  a35=(a35+a12);
+  a37=(a37-a35);
+  a35=(a09*a20);
+  a12=arg[1]? arg[1][5] : 0;
+  a12=(a12+a28);
+  a05=casadi_sq(a05);
+  a05=(a05*a00);
+  a12=(a12+a05);
+  a29=(a29*a01);
+  a12=(a12+a29);
+  a29=casadi_sq(a18);
+  a29=(a29*a01);
+  a12=(a12+a29);
+  a33=(a33*a10);
+  a33=(a33*a18);
+  a33=(a33*a01);
+  a33=(a33*a34);
+  a12=(a12+a33);
+  a33=(a12*a21);
+  a35=(a35+a33);
+  a33=(a35/a04);
+  a23=(a23/a24);
+  a34=(a33*a23);
+  a01=(a35*a20);
+  a09=(a09-a01);
+  a01=(a09*a03);
+  a34=(a34+a01);
+  a06=(a06*a07);
+  a11=(a11*a16);
+  a06=(a06-a11);
+  a19=(a19*a07);
+  a06=(a06+a19);
+  a19=(a06*a31);
+  a34=(a34+a19);
+  a35=(a35*a21);
+  a12=(a12-a35);
+  a35=(a12*a22);
+  a34=(a34-a35);
+  a35=(a34*a03);
+  a09=(a09-a35);
+  a35=(a34*a23);
+  a35=(a35-a33);
+  a33=(a06*a21);
+  a04=(a33/a04);
+  a19=(a04*a23);
+  a20=(a33*a20);
+  a07=(a20*a03);
+  a19=(a19-a07);
+  a07=(a02*a31);
+  a19=(a19+a07);
+  a33=(a33*a21);
+  a33=(a06-a33);
+  a21=(a33*a22);
+  a19=(a19-a21);
+  a23=(a19*a23);
+  a23=(a23-a04);
+  a04=casadi_sq(a23);
+  a03=(a19*a03);
+  a20=(a20+a03);
+  a03=casadi_sq(a20);
+  a04=(a04+a03);
+  a03=(a19*a31);
+  a02=(a02-a03);
+  a03=casadi_sq(a02);
+  a04=(a04+a03);
+  a03=(a19*a22);
+  a33=(a33+a03);
+  a03=casadi_sq(a33);
+  a04=(a04+a03);
+  a04=sqrt(a04);
+  a23=(a23/a04);
+  a03=(a35*a23);
+  a20=(a20/a04);
+  a21=(a09*a20);
+  a03=(a03-a21);
+  a31=(a34*a31);
+  a06=(a06-a31);
+  a02=(a02/a04);
+  a31=(a06*a02);
+  a03=(a03+a31);
+  a22=(a34*a22);
+  a12=(a12+a22);
+  a33=(a33/a04);
+  a22=(a12*a33);
+  a03=(a03+a22);
+  a22=(a03*a20);
+  a09=(a09+a22);
+  a23=(a03*a23);
+  a35=(a35-a23);
+  a35=casadi_sq(a35);
+  a23=casadi_sq(a09);
+  a35=(a35+a23);
+  a23=(a03*a02);
+  a06=(a06-a23);
+  a23=casadi_sq(a06);
+  a35=(a35+a23);
+  a23=(a03*a33);
+  a12=(a12-a23);
+  a23=casadi_sq(a12);
+  a35=(a35+a23);
+  a35=sqrt(a35);
+  a09=(a09/a35);
+  a09=(a09*a40);
+  a06=(a06/a35);
+  a06=(a06*a14);
+  a09=(a09+a06);
+  a12=(a12/a35);
+  a12=(a12*a27);
+  a09=(a09+a12);
+  a09=(a09/a35);
+  a34=(a34*a09);
+  a37=(a37+a34);
+  a20=(a20*a40);
+  a02=(a02*a14);
+  a20=(a20-a02);
+  a33=(a33*a27);
+  a20=(a20-a33);
+  a03=(a03*a09);
+  a20=(a20+a03);
+  a20=(a20/a04);
+  a19=(a19*a20);
+  a37=(a37-a19);
+  a37=(a37/a24);
+  if (res[0]!=0) res[0][0]=a37;
+  a25=(a25*a37);
+  if (res[0]!=0) res[0][1]=a25;
+  if (res[1]!=0) res[1][0]=a37;
+  if (res[1]!=0) res[1][1]=a25;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f117(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_contact_force_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_contact_force_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_contact_force_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_contact_force_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_contact_force_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_contact_force_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_neg_contact_force_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_contact_force_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_contact_force_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "lambda";
+    case 1: return "lambda_nt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_contact_force_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_contact_force_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    case 1: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_neg_drawing:(x[7],p[12])->(points[10]) */
+static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a1;
+  a2=arg[1]? arg[1][2] : 0;
+  a3=arg[0]? arg[0][2] : 0;
+  a4=sin(a3);
+  a5=(a2*a4);
+  a6=(a0+a5);
+  if (res[0]!=0) res[0][2]=a6;
+  a6=cos(a3);
+  a2=(a2*a6);
+  a7=(a1-a2);
+  if (res[0]!=0) res[0][3]=a7;
+  a7=arg[1]? arg[1][3] : 0;
+  a4=(a7*a4);
+  a4=(a0+a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a7=(a7*a6);
+  a7=(a1-a7);
+  if (res[0]!=0) res[0][5]=a7;
+  a7=arg[1]? arg[1][4] : 0;
+  a6=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a6=(a6*a4);
+  a3=(a3+a6);
+  a6=sin(a3);
+  a6=(a7*a6);
+  a6=(a0-a6);
+  a6=(a6+a5);
+  if (res[0]!=0) res[0][6]=a6;
+  a3=cos(a3);
+  a7=(a7*a3);
+  a7=(a1+a7);
+  a7=(a7-a2);
+  if (res[0]!=0) res[0][7]=a7;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f118(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_drawing_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_drawing_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_neg_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "points";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s17;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_neg_energy:(x[7],p[12])->(E) */
+static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][5] : 0;
+  a01=(a00*a01);
+  a02=arg[0]? arg[0][5] : 0;
+  a03=casadi_sq(a02);
+  a01=(a01*a03);
+  a04=arg[1]? arg[1][6] : 0;
+  a05=(a00*a04);
+  a05=(a05*a03);
+  a01=(a01+a05);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a00*a05);
+  a07=arg[0]? arg[0][3] : 0;
+  a08=casadi_sq(a07);
+  a09=(a06*a08);
+  a01=(a01+a09);
+  a09=arg[0]? arg[0][4] : 0;
+  a10=casadi_sq(a09);
+  a06=(a06*a10);
+  a01=(a01+a06);
+  a06=arg[1]? arg[1][1] : 0;
+  a11=(a00*a06);
+  a08=(a11*a08);
+  a01=(a01+a08);
+  a11=(a11*a10);
+  a01=(a01+a11);
+  a11=arg[1]? arg[1][3] : 0;
+  a10=casadi_sq(a11);
+  a10=(a00*a10);
+  a10=(a10*a05);
+  a10=(a10*a03);
+  a01=(a01+a10);
+  a10=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a10);
+  a12=(a00*a08);
+  a12=(a12*a06);
+  a12=(a12*a03);
+  a01=(a01+a12);
+  a12=arg[1]? arg[1][8] : 0;
+  a13=(a12*a05);
+  a14=arg[0]? arg[0][1] : 0;
+  a13=(a13*a14);
+  a01=(a01+a13);
+  a13=(a12*a06);
+  a13=(a13*a14);
+  a01=(a01+a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=casadi_sq(a13);
+  a14=(a00*a14);
+  a14=(a14*a06);
+  a14=(a14*a03);
+  a01=(a01+a14);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=casadi_sq(a14);
+  a00=(a00*a15);
+  a15=(a00*a04);
+  a16=arg[1]? arg[1][9] : 0;
+  a17=casadi_sq(a16);
+  a15=(a15*a17);
+  a18=arg[0]? arg[0][6] : 0;
+  a19=cos(a18);
+  a20=casadi_sq(a19);
+  a15=(a15*a20);
+  a01=(a01+a15);
+  a15=(a11*a12);
+  a15=(a15*a05);
+  a21=arg[0]? arg[0][2] : 0;
+  a22=cos(a21);
+  a15=(a15*a22);
+  a01=(a01-a15);
+  a15=(a10*a12);
+  a15=(a15*a06);
+  a18=sin(a18);
+  a18=(a14*a18);
+  a23=(a21+a18);
+  a24=cos(a23);
+  a15=(a15*a24);
+  a01=(a01+a15);
+  a12=(a12*a13);
+  a12=(a12*a06);
+  a12=(a12*a22);
+  a01=(a01-a12);
+  a04=(a14*a04);
+  a04=(a04*a16);
+  a04=(a04*a02);
+  a04=(a04*a19);
+  a01=(a01+a04);
+  a00=(a00*a08);
+  a00=(a00*a06);
+  a00=(a00*a17);
+  a00=(a00*a20);
+  a01=(a01+a00);
+  a11=(a11*a05);
+  a11=(a11*a02);
+  a05=(a11*a07);
+  a05=(a05*a22);
+  a01=(a01+a05);
+  a11=(a11*a09);
+  a21=sin(a21);
+  a11=(a11*a21);
+  a01=(a01+a11);
+  a11=(a10*a13);
+  a11=(a11*a06);
+  a11=(a11*a03);
+  a18=cos(a18);
+  a11=(a11*a18);
+  a01=(a01-a11);
+  a11=(a10*a06);
+  a11=(a11*a02);
+  a03=(a11*a07);
+  a03=(a03*a24);
+  a01=(a01-a03);
+  a11=(a11*a09);
+  a23=sin(a23);
+  a11=(a11*a23);
+  a01=(a01-a11);
+  a11=(a13*a06);
+  a11=(a11*a02);
+  a03=(a11*a07);
+  a03=(a03*a22);
+  a01=(a01+a03);
+  a11=(a11*a09);
+  a11=(a11*a21);
+  a01=(a01+a11);
+  a08=(a14*a08);
+  a08=(a08*a06);
+  a08=(a08*a16);
+  a08=(a08*a02);
+  a08=(a08*a19);
+  a01=(a01+a08);
+  a14=(a14*a10);
+  a10=(a14*a06);
+  a10=(a10*a16);
+  a07=(a10*a07);
+  a07=(a07*a19);
+  a07=(a07*a24);
+  a01=(a01-a07);
+  a10=(a10*a09);
+  a10=(a10*a23);
+  a10=(a10*a19);
+  a01=(a01-a10);
+  a14=(a14*a13);
+  a14=(a14*a06);
+  a14=(a14*a16);
+  a14=(a14*a02);
+  a14=(a14*a19);
+  a14=(a14*a18);
+  a01=(a01-a14);
+  if (res[0]!=0) res[0][0]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f119(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_energy_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_energy_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_energy_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_energy_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_energy_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_energy_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_neg_energy_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_energy_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_energy_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "E";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_energy_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_energy_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_neg_kinematics:(x[7],p[12])->(bodies[12]) */
+static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[1]? arg[1][3] : 0;
+  a02=arg[0]? arg[0][2] : 0;
+  a03=sin(a02);
+  a04=(a01*a03);
+  a04=(a00+a04);
+  if (res[0]!=0) res[0][0]=a04;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=cos(a02);
+  a06=(a01*a05);
+  a06=(a04-a06);
+  if (res[0]!=0) res[0][1]=a06;
+  a06=arg[0]? arg[0][3] : 0;
+  a07=arg[0]? arg[0][5] : 0;
+  a01=(a01*a07);
+  a08=(a01*a05);
+  a08=(a06+a08);
+  if (res[0]!=0) res[0][2]=a08;
+  a08=arg[0]? arg[0][4] : 0;
+  a01=(a01*a03);
+  a01=(a08+a01);
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a02;
+  if (res[0]!=0) res[0][5]=a07;
+  a01=arg[1]? arg[1][4] : 0;
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a11=(a09*a11);
+  a02=(a02+a11);
+  a11=sin(a02);
+  a12=(a01*a11);
+  a00=(a00-a12);
+  a13=arg[1]? arg[1][2] : 0;
+  a03=(a13*a03);
+  a00=(a00+a03);
+  if (res[0]!=0) res[0][6]=a00;
+  a00=cos(a02);
+  a14=(a01*a00);
+  a04=(a04+a14);
+  a13=(a13*a05);
+  a04=(a04-a13);
+  if (res[0]!=0) res[0][7]=a04;
+  a13=(a13-a14);
+  a13=(a07*a13);
+  a06=(a06+a13);
+  a01=(a09*a01);
+  a13=arg[1]? arg[1][9] : 0;
+  a01=(a01*a13);
+  a10=cos(a10);
+  a14=(a01*a10);
+  a14=(a14*a00);
+  a06=(a06-a14);
+  if (res[0]!=0) res[0][8]=a06;
+  a03=(a03-a12);
+  a03=(a07*a03);
+  a08=(a08+a03);
+  a01=(a01*a11);
+  a01=(a01*a10);
+  a08=(a08-a01);
+  if (res[0]!=0) res[0][9]=a08;
+  if (res[0]!=0) res[0][10]=a02;
+  a09=(a09*a13);
+  a09=(a09*a10);
+  a07=(a07+a09);
+  if (res[0]!=0) res[0][11]=a07;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f120(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_kinematics_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_kinematics_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_kinematics_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_kinematics_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_kinematics_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_kinematics_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_neg_kinematics_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_kinematics_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_kinematics_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "bodies";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_kinematics_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_kinematics_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_neg_mass_matrix:(x[7],p[12])->(M[3x3]) */
+static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00+a01);
+  if (res[0]!=0) res[0][0]=a02;
+  a03=0.;
+  if (res[0]!=0) res[0][1]=a03;
+  a04=arg[1]? arg[1][3] : 0;
+  a05=(a04*a00);
+  a06=arg[0]? arg[0][2] : 0;
+  a07=cos(a06);
+  a08=(a05*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a09*a01);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a12=sin(a12);
+  a11=(a11*a12);
+  a12=(a06+a11);
+  a13=cos(a12);
+  a13=(a10*a13);
+  a08=(a08-a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a13*a01);
+  a07=(a14*a07);
+  a08=(a08+a07);
+  if (res[0]!=0) res[0][2]=a08;
+  if (res[0]!=0) res[0][3]=a03;
+  if (res[0]!=0) res[0][4]=a02;
+  a06=sin(a06);
+  a05=(a05*a06);
+  a12=sin(a12);
+  a10=(a10*a12);
+  a05=(a05-a10);
+  a14=(a14*a06);
+  a05=(a05+a14);
+  if (res[0]!=0) res[0][5]=a05;
+  if (res[0]!=0) res[0][6]=a08;
+  if (res[0]!=0) res[0][7]=a05;
+  a05=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a05=(a05+a08);
+  a04=casadi_sq(a04);
+  a04=(a04*a00);
+  a05=(a05+a04);
+  a04=casadi_sq(a09);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=casadi_sq(a13);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=-2.;
+  a04=(a04*a09);
+  a04=(a04*a13);
+  a04=(a04*a01);
+  a11=cos(a11);
+  a04=(a04*a11);
+  a05=(a05+a04);
+  if (res[0]!=0) res[0][8]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f121(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_mass_matrix_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_mass_matrix_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_mass_matrix_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_mass_matrix_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_mass_matrix_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_mass_matrix_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_neg_mass_matrix_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_mass_matrix_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_mass_matrix_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_mass_matrix_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_mass_matrix_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_neg_max_duration:(p[12])->(T_max) */
+static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=60.;
+  a1=arg[0]? arg[0][9] : 0;
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f122(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_max_duration_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_max_duration_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_max_duration_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_max_duration_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_max_duration_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_max_duration_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_neg_max_duration_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_max_duration_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_max_duration_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "T_max";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_max_duration_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_max_duration_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_neg_motor:(x[7],p[12])->(torque,power) */
+static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56;
+  a00=arg[1]? arg[1][4] : 0;
+  a01=arg[1]? arg[1][2] : 0;
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][1] : 0;
+  a02=(a02*a03);
+  a04=arg[1]? arg[1][3] : 0;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04*a05);
+  a07=arg[0]? arg[0][2] : 0;
+  a08=cos(a07);
+  a09=(a06*a08);
+  a10=(a00*a03);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a13=sin(a12);
+  a14=(a11*a13);
+  a15=(a07+a14);
+  a16=cos(a15);
+  a17=(a10*a16);
+  a09=(a09-a17);
+  a17=(a01*a03);
+  a18=(a17*a08);
+  a09=(a09+a18);
+  a18=(a05+a03);
+  a19=1.;
+  a20=casadi_sq(a18);
+  a20=(a19+a20);
+  a21=casadi_sq(a09);
+  a20=(a20+a21);
+  a20=sqrt(a20);
+  a21=(a18/a20);
+  a22=(a09*a21);
+  a23=arg[1]? arg[1][5] : 0;
+  a24=arg[1]? arg[1][6] : 0;
+  a23=(a23+a24);
+  a25=casadi_sq(a04);
+  a25=(a25*a05);
+  a23=(a23+a25);
+  a25=casadi_sq(a00);
+  a26=(a25*a03);
+  a23=(a23+a26);
+  a27=casadi_sq(a01);
+  a27=(a27*a03);
+  a23=(a23+a27);
+  a27=-2.;
+  a28=(a27*a00);
+  a28=(a28*a01);
+  a28=(a28*a03);
+  a29=cos(a14);
+  a28=(a28*a29);
+  a23=(a23+a28);
+  a28=(a09/a20);
+  a30=(a23*a28);
+  a22=(a22+a30);
+  a30=(a22*a21);
+  a09=(a09-a30);
+  a30=(a22/a20);
+  a31=(a21/a20);
+  a32=casadi_sq(a31);
+  a33=casadi_sq(a21);
+  a19=(a19-a33);
+  a33=casadi_sq(a19);
+  a32=(a32+a33);
+  a33=arg[1]? arg[1][11] : 0;
+  a34=casadi_sq(a33);
+  a32=(a32+a34);
+  a34=(a21*a28);
+  a35=casadi_sq(a34);
+  a32=(a32+a35);
+  a32=sqrt(a32);
+  a31=(a31/a32);
+  a35=(a30*a31);
+  a19=(a19/a32);
+  a36=(a09*a19);
+  a35=(a35+a36);
+  a07=sin(a07);
+  a36=(a06*a07);
+  a15=sin(a15);
+  a37=(a10*a15);
+  a36=(a36-a37);
+  a37=(a17*a07);
+  a36=(a36+a37);
+  a33=(a33/a32);
+  a37=(a36*a33);
+  a35=(a35+a37);
+  a37=(a22*a28);
+  a23=(a23-a37);
+  a34=(a34/a32);
+  a37=(a23*a34);
+  a35=(a35-a37);
+  a37=(a35*a19);
+  a09=(a09-a37);
+  a37=(a35*a31);
+  a37=(a37-a30);
+  a30=(a36*a28);
+  a38=(a30/a20);
+  a39=(a38*a31);
+  a40=(a30*a21);
+  a41=(a40*a19);
+  a39=(a39-a41);
+  a41=(a18*a33);
+  a39=(a39+a41);
+  a41=(a30*a28);
+  a41=(a36-a41);
+  a42=(a41*a34);
+  a39=(a39-a42);
+  a31=(a39*a31);
+  a31=(a31-a38);
+  a38=casadi_sq(a31);
+  a42=(a39*a19);
+  a40=(a40+a42);
+  a42=casadi_sq(a40);
+  a38=(a38+a42);
+  a42=(a39*a33);
+  a18=(a18-a42);
+  a42=casadi_sq(a18);
+  a38=(a38+a42);
+  a42=(a39*a34);
+  a41=(a41+a42);
+  a42=casadi_sq(a41);
+  a38=(a38+a42);
+  a38=sqrt(a38);
+  a31=(a31/a38);
+  a42=(a37*a31);
+  a40=(a40/a38);
+  a43=(a09*a40);
+  a42=(a42-a43);
+  a43=(a35*a33);
+  a36=(a36-a43);
+  a18=(a18/a38);
+  a43=(a36*a18);
+  a42=(a42+a43);
+  a43=(a35*a34);
+  a23=(a23+a43);
+  a41=(a41/a38);
+  a43=(a23*a41);
+  a42=(a42+a43);
+  a43=(a42*a40);
+  a09=(a09+a43);
+  a31=(a42*a31);
+  a37=(a37-a31);
+  a37=casadi_sq(a37);
+  a31=casadi_sq(a09);
+  a37=(a37+a31);
+  a31=(a42*a18);
+  a36=(a36-a31);
+  a31=casadi_sq(a36);
+  a37=(a37+a31);
+  a31=(a42*a41);
+  a23=(a23-a31);
+  a31=casadi_sq(a23);
+  a37=(a37+a31);
+  a37=sqrt(a37);
+  a09=(a09/a37);
+  a31=arg[0]? arg[0][5] : 0;
+  a43=casadi_sq(a31);
+  a44=(a10*a43);
+  a45=(a44*a15);
+  a06=(a06*a43);
+  a46=(a06*a07);
+  a45=(a45-a46);
+  a17=(a17*a43);
+  a46=(a17*a07);
+  a45=(a45-a46);
+  a46=(a11*a00);
+  a47=(a46*a03);
+  a48=arg[1]? arg[1][9] : 0;
+  a49=casadi_sq(a48);
+  a47=(a47*a49);
+  a47=(a47*a13);
+  a50=(a47*a16);
+  a45=(a45+a50);
+  a50=casadi_sq(a11);
+  a50=(a50*a00);
+  a51=(a50*a03);
+  a51=(a51*a49);
+  a52=(a51*a15);
+  a12=cos(a12);
+  a53=casadi_sq(a12);
+  a52=(a52*a53);
+  a45=(a45+a52);
+  a52=2.;
+  a52=(a52*a11);
+  a52=(a52*a00);
+  a54=(a52*a03);
+  a54=(a54*a48);
+  a54=(a54*a31);
+  a54=(a54*a15);
+  a54=(a54*a12);
+  a45=(a45+a54);
+  a09=(a09*a45);
+  a36=(a36/a37);
+  a54=arg[1]? arg[1][8] : 0;
+  a55=(a54*a05);
+  a56=(a54*a03);
+  a55=(a55+a56);
+  a06=(a06*a08);
+  a55=(a55+a06);
+  a44=(a44*a16);
+  a55=(a55-a44);
+  a17=(a17*a08);
+  a55=(a55+a17);
+  a47=(a47*a15);
+  a55=(a55+a47);
+  a51=(a51*a53);
+  a51=(a51*a16);
+  a55=(a55-a51);
+  a27=(a27*a11);
+  a27=(a27*a00);
+  a27=(a27*a03);
+  a27=(a27*a48);
+  a27=(a27*a31);
+  a27=(a27*a12);
+  a27=(a27*a16);
+  a55=(a55+a27);
+  a36=(a36*a55);
+  a09=(a09+a36);
+  a23=(a23/a37);
+  a04=(a04*a54);
+  a04=(a04*a05);
+  a04=(a04*a07);
+  a05=(a11*a24);
+  a05=(a05*a49);
+  a05=(a05*a13);
+  a04=(a04-a05);
+  a00=(a00*a54);
+  a00=(a00*a03);
+  a00=(a00*a15);
+  a04=(a04-a00);
+  a54=(a54*a01);
+  a54=(a54*a03);
+  a54=(a54*a07);
+  a04=(a04+a54);
+  a25=(a11*a25);
+  a25=(a25*a03);
+  a25=(a25*a49);
+  a25=(a25*a13);
+  a04=(a04-a25);
+  a46=(a46*a01);
+  a46=(a46*a03);
+  a46=(a46*a49);
+  a46=(a46*a13);
+  a46=(a46*a29);
+  a04=(a04+a46);
+  a50=(a50*a01);
+  a50=(a50*a03);
+  a50=(a50*a49);
+  a14=sin(a14);
+  a50=(a50*a14);
+  a50=(a50*a53);
+  a04=(a04+a50);
+  a52=(a52*a01);
+  a52=(a52*a03);
+  a52=(a52*a48);
+  a52=(a52*a31);
+  a52=(a52*a14);
+  a52=(a52*a12);
+  a04=(a04+a52);
+  a23=(a23*a04);
+  a09=(a09+a23);
+  a09=(a09/a37);
+  a37=(a02*a09);
+  a37=(a37*a29);
+  a24=(a24*a09);
+  a26=(a26*a09);
+  a24=(a24+a26);
+  a24=(a24+a05);
+  a24=(a24+a00);
+  a22=(a22*a09);
+  a00=(a21*a45);
+  a28=(a28*a04);
+  a00=(a00+a28);
+  a22=(a22-a00);
+  a40=(a40*a45);
+  a18=(a18*a55);
+  a40=(a40-a18);
+  a41=(a41*a04);
+  a40=(a40-a41);
+  a42=(a42*a09);
+  a40=(a40+a42);
+  a40=(a40/a38);
+  a30=(a30*a40);
+  a22=(a22-a30);
+  a34=(a34*a04);
+  a19=(a19*a45);
+  a33=(a33*a55);
+  a19=(a19+a33);
+  a34=(a34-a19);
+  a35=(a35*a09);
+  a34=(a34+a35);
+  a39=(a39*a40);
+  a34=(a34-a39);
+  a34=(a34/a32);
+  a21=(a21*a34);
+  a22=(a22-a21);
+  a22=(a22/a20);
+  a22=(a10*a22);
+  a22=(a22*a16);
+  a24=(a24+a22);
+  a10=(a10*a40);
+  a10=(a10*a15);
+  a24=(a24+a10);
+  a24=(a24+a25);
+  a37=(a37-a24);
+  a02=(a02*a43);
+  a02=(a02*a14);
+  a37=(a37-a02);
+  if (res[0]!=0) res[0][0]=a37;
+  a11=(a11*a48);
+  a11=(a11*a12);
+  a37=(a37*a11);
+  if (res[1]!=0) res[1][0]=a37;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f123(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_motor_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_motor_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_motor_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_motor_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_motor_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_motor_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_neg_motor_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_motor_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_motor_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "torque";
+    case 1: return "power";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_motor_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_motor_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_neg_rhs:(x[7],p[12])->(xdot[7]) */
+static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52;
+  a00=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1]? arg[1][3] : 0;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=(a01*a02);
+  a04=arg[0]? arg[0][2] : 0;
+  a05=cos(a04);
+  a06=(a03*a05);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=arg[1]? arg[1][1] : 0;
+  a09=(a07*a08);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a12=sin(a11);
+  a13=(a10*a12);
+  a14=(a04+a13);
+  a15=cos(a14);
+  a16=(a09*a15);
+  a06=(a06-a16);
+  a16=arg[1]? arg[1][2] : 0;
+  a17=(a16*a08);
+  a18=(a17*a05);
+  a06=(a06+a18);
+  a18=(a02+a08);
+  a19=1.;
+  a20=casadi_sq(a18);
+  a20=(a19+a20);
+  a21=casadi_sq(a06);
+  a20=(a20+a21);
+  a20=sqrt(a20);
+  a21=(a18/a20);
+  a22=(a06*a21);
+  a23=arg[1]? arg[1][5] : 0;
+  a24=arg[1]? arg[1][6] : 0;
+  a23=(a23+a24);
+  a25=casadi_sq(a01);
+  a25=(a25*a02);
+  a23=(a23+a25);
+  a25=casadi_sq(a07);
+  a26=(a25*a08);
+  a23=(a23+a26);
+  a26=casadi_sq(a16);
+  a26=(a26*a08);
+  a23=(a23+a26);
+  a26=-2.;
+  a27=(a26*a07);
+  a27=(a27*a16);
+  a27=(a27*a08);
+  a28=cos(a13);
+  a27=(a27*a28);
+  a23=(a23+a27);
+  a27=(a06/a20);
+  a29=(a23*a27);
+  a22=(a22+a29);
+  a29=(a22*a21);
+  a06=(a06-a29);
+  a29=(a22/a20);
+  a30=(a21/a20);
+  a31=casadi_sq(a30);
+  a32=casadi_sq(a21);
+  a19=(a19-a32);
+  a32=casadi_sq(a19);
+  a31=(a31+a32);
+  a32=arg[1]? arg[1][11] : 0;
+  a33=casadi_sq(a32);
+  a31=(a31+a33);
+  a33=(a21*a27);
+  a34=casadi_sq(a33);
+  a31=(a31+a34);
+  a31=sqrt(a31);
+  a30=(a30/a31);
+  a34=(a29*a30);
+  a19=(a19/a31);
+  a35=(a06*a19);
+  a34=(a34+a35);
+  a04=sin(a04);
+  a35=(a03*a04);
+  a14=sin(a14);
+  a36=(a09*a14);
+  a35=(a35-a36);
+  a36=(a17*a04);
+  a35=(a35+a36);
+  a32=(a32/a31);
+  a36=(a35*a32);
+  a34=(a34+a36);
+  a36=(a22*a27);
+  a23=(a23-a36);
+  a33=(a33/a31);
+  a36=(a23*a33);
+  a34=(a34-a36);
+  a36=(a34*a19);
+  a06=(a06-a36);
+  a36=(a34*a30);
+  a36=(a36-a29);
+  a29=(a35*a27);
+  a37=(a29/a20);
+  a38=(a37*a30);
+  a39=(a29*a21);
+  a40=(a39*a19);
+  a38=(a38-a40);
+  a40=(a18*a32);
+  a38=(a38+a40);
+  a40=(a29*a27);
+  a40=(a35-a40);
+  a41=(a40*a33);
+  a38=(a38-a41);
+  a30=(a38*a30);
+  a30=(a30-a37);
+  a37=casadi_sq(a30);
+  a41=(a38*a19);
+  a39=(a39+a41);
+  a41=casadi_sq(a39);
+  a37=(a37+a41);
+  a41=(a38*a32);
+  a18=(a18-a41);
+  a41=casadi_sq(a18);
+  a37=(a37+a41);
+  a41=(a38*a33);
+  a40=(a40+a41);
+  a41=casadi_sq(a40);
+  a37=(a37+a41);
+  a37=sqrt(a37);
+  a30=(a30/a37);
+  a41=(a36*a30);
+  a39=(a39/a37);
+  a42=(a06*a39);
+  a41=(a41-a42);
+  a42=(a34*a32);
+  a35=(a35-a42);
+  a18=(a18/a37);
+  a42=(a35*a18);
+  a41=(a41+a42);
+  a42=(a34*a33);
+  a23=(a23+a42);
+  a40=(a40/a37);
+  a42=(a23*a40);
+  a41=(a41+a42);
+  a42=(a41*a39);
+  a06=(a06+a42);
+  a30=(a41*a30);
+  a36=(a36-a30);
+  a36=casadi_sq(a36);
+  a30=casadi_sq(a06);
+  a36=(a36+a30);
+  a30=(a41*a18);
+  a35=(a35-a30);
+  a30=casadi_sq(a35);
+  a36=(a36+a30);
+  a30=(a41*a40);
+  a23=(a23-a30);
+  a30=casadi_sq(a23);
+  a36=(a36+a30);
+  a36=sqrt(a36);
+  a06=(a06/a36);
+  a30=casadi_sq(a00);
+  a09=(a09*a30);
+  a42=(a09*a14);
+  a03=(a03*a30);
+  a43=(a03*a04);
+  a42=(a42-a43);
+  a17=(a17*a30);
+  a30=(a17*a04);
+  a42=(a42-a30);
+  a30=(a10*a07);
+  a43=(a30*a08);
+  a44=arg[1]? arg[1][9] : 0;
+  a45=casadi_sq(a44);
+  a43=(a43*a45);
+  a43=(a43*a12);
+  a46=(a43*a15);
+  a42=(a42+a46);
+  a46=casadi_sq(a10);
+  a46=(a46*a07);
+  a47=(a46*a08);
+  a47=(a47*a45);
+  a48=(a47*a14);
+  a11=cos(a11);
+  a49=casadi_sq(a11);
+  a48=(a48*a49);
+  a42=(a42+a48);
+  a48=2.;
+  a48=(a48*a10);
+  a48=(a48*a07);
+  a50=(a48*a08);
+  a50=(a50*a44);
+  a50=(a50*a00);
+  a50=(a50*a14);
+  a50=(a50*a11);
+  a42=(a42+a50);
+  a06=(a06*a42);
+  a35=(a35/a36);
+  a50=arg[1]? arg[1][8] : 0;
+  a51=(a50*a02);
+  a52=(a50*a08);
+  a51=(a51+a52);
+  a03=(a03*a05);
+  a51=(a51+a03);
+  a09=(a09*a15);
+  a51=(a51-a09);
+  a17=(a17*a05);
+  a51=(a51+a17);
+  a43=(a43*a14);
+  a51=(a51+a43);
+  a47=(a47*a49);
+  a47=(a47*a15);
+  a51=(a51-a47);
+  a26=(a26*a10);
+  a26=(a26*a07);
+  a26=(a26*a08);
+  a26=(a26*a44);
+  a26=(a26*a00);
+  a26=(a26*a11);
+  a26=(a26*a15);
+  a51=(a51+a26);
+  a35=(a35*a51);
+  a06=(a06+a35);
+  a23=(a23/a36);
+  a01=(a01*a50);
+  a01=(a01*a02);
+  a01=(a01*a04);
+  a24=(a10*a24);
+  a24=(a24*a45);
+  a24=(a24*a12);
+  a01=(a01-a24);
+  a07=(a07*a50);
+  a07=(a07*a08);
+  a07=(a07*a14);
+  a01=(a01-a07);
+  a50=(a50*a16);
+  a50=(a50*a08);
+  a50=(a50*a04);
+  a01=(a01+a50);
+  a10=(a10*a25);
+  a10=(a10*a08);
+  a10=(a10*a45);
+  a10=(a10*a12);
+  a01=(a01-a10);
+  a30=(a30*a16);
+  a30=(a30*a08);
+  a30=(a30*a45);
+  a30=(a30*a12);
+  a30=(a30*a28);
+  a01=(a01+a30);
+  a46=(a46*a16);
+  a46=(a46*a08);
+  a46=(a46*a45);
+  a13=sin(a13);
+  a46=(a46*a13);
+  a46=(a46*a49);
+  a01=(a01+a46);
+  a48=(a48*a16);
+  a48=(a48*a08);
+  a48=(a48*a44);
+  a48=(a48*a00);
+  a48=(a48*a13);
+  a48=(a48*a11);
+  a01=(a01+a48);
+  a23=(a23*a01);
+  a06=(a06+a23);
+  a06=(a06/a36);
+  a22=(a22*a06);
+  a36=(a21*a42);
+  a27=(a27*a01);
+  a36=(a36+a27);
+  a22=(a22-a36);
+  a39=(a39*a42);
+  a18=(a18*a51);
+  a39=(a39-a18);
+  a40=(a40*a01);
+  a39=(a39-a40);
+  a41=(a41*a06);
+  a39=(a39+a41);
+  a39=(a39/a37);
+  a29=(a29*a39);
+  a22=(a22-a29);
+  a33=(a33*a01);
+  a19=(a19*a42);
+  a32=(a32*a51);
+  a19=(a19+a32);
+  a33=(a33-a19);
+  a34=(a34*a06);
+  a33=(a33+a34);
+  a38=(a38*a39);
+  a33=(a33-a38);
+  a33=(a33/a31);
+  a21=(a21*a33);
+  a22=(a22-a21);
+  a22=(a22/a20);
+  if (res[0]!=0) res[0][3]=a22;
+  if (res[0]!=0) res[0][4]=a39;
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  if (res[0]!=0) res[0][6]=a44;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f124(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_rhs_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_rhs_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_rhs_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_rhs_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_rhs_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_rhs_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_neg_rhs_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_rhs_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_rhs_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_neg_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53;
+  a00=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=arg[1]? arg[1][3] : 0;
+  a03=(a01*a02);
+  a04=1.;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04+a05);
+  a07=(a03/a06);
+  a08=arg[0]? arg[0][2] : 0;
+  a09=cos(a08);
+  a10=(a07*a09);
+  a11=(a02*a05);
+  a12=(a11/a06);
+  a13=(a12*a09);
+  a10=(a10+a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a03*a13);
+  a14=(a14*a05);
+  a15=(a14/a06);
+  a16=arg[1]? arg[1][5] : 0;
+  a17=arg[0]? arg[0][6] : 0;
+  a18=sin(a17);
+  a19=(a16*a18);
+  a20=(a08+a19);
+  a21=cos(a20);
+  a22=(a15*a21);
+  a10=(a10-a22);
+  a22=2.;
+  a23=casadi_sq(a10);
+  a23=(a22+a23);
+  a23=sqrt(a23);
+  a24=(a10/a23);
+  a25=arg[1]? arg[1][6] : 0;
+  a26=(a25/a06);
+  a27=arg[1]? arg[1][7] : 0;
+  a28=(a27/a06);
+  a26=(a26+a28);
+  a28=casadi_sq(a01);
+  a29=casadi_sq(a02);
+  a30=(a28*a29);
+  a31=(a30/a06);
+  a26=(a26+a31);
+  a31=(a29*a05);
+  a31=(a31/a06);
+  a26=(a26+a31);
+  a25=(a05*a25);
+  a25=(a25/a06);
+  a26=(a26+a25);
+  a25=(a05*a27);
+  a25=(a25/a06);
+  a26=(a26+a25);
+  a25=casadi_sq(a13);
+  a30=(a30*a25);
+  a30=(a30*a05);
+  a30=(a30/a06);
+  a26=(a26+a30);
+  a30=-2.;
+  a31=(a30*a01);
+  a31=(a31*a29);
+  a31=(a31*a13);
+  a31=(a31*a05);
+  a31=(a31/a06);
+  a32=cos(a19);
+  a31=(a31*a32);
+  a26=(a26+a31);
+  a31=(a26*a24);
+  a31=(a24+a31);
+  a33=(a31/a23);
+  a10=(a10-a33);
+  a34=(1./a23);
+  a34=casadi_sq(a34);
+  a35=casadi_sq(a34);
+  a36=(a04-a34);
+  a37=casadi_sq(a36);
+  a35=(a35+a37);
+  a37=arg[1]? arg[1][8] : 0;
+  a38=casadi_sq(a37);
+  a35=(a35+a38);
+  a38=(a24/a23);
+  a39=casadi_sq(a38);
+  a35=(a35+a39);
+  a35=sqrt(a35);
+  a34=(a34/a35);
+  a39=(a33*a34);
+  a36=(a36/a35);
+  a40=(a10*a36);
+  a39=(a39+a40);
+  a08=sin(a08);
+  a07=(a07*a08);
+  a12=(a12*a08);
+  a07=(a07+a12);
+  a20=sin(a20);
+  a15=(a15*a20);
+  a07=(a07-a15);
+  a15=(a37/a35);
+  a12=(a07*a15);
+  a39=(a39+a12);
+  a12=(a31*a24);
+  a26=(a26-a12);
+  a38=(a38/a35);
+  a12=(a26*a38);
+  a39=(a39-a12);
+  a12=(a39*a36);
+  a10=(a10-a12);
+  a12=(a39*a34);
+  a12=(a12-a33);
+  a33=(a07*a24);
+  a40=(a33/a23);
+  a41=(a40*a34);
+  a42=(a40*a36);
+  a41=(a41-a42);
+  a41=(a41+a15);
+  a42=(a33*a24);
+  a42=(a07-a42);
+  a43=(a42*a38);
+  a41=(a41-a43);
+  a34=(a41*a34);
+  a34=(a34-a40);
+  a43=casadi_sq(a34);
+  a44=(a41*a36);
+  a40=(a40+a44);
+  a44=casadi_sq(a40);
+  a43=(a43+a44);
+  a44=(a41*a15);
+  a44=(a04-a44);
+  a45=casadi_sq(a44);
+  a43=(a43+a45);
+  a45=(a41*a38);
+  a42=(a42+a45);
+  a45=casadi_sq(a42);
+  a43=(a43+a45);
+  a43=sqrt(a43);
+  a34=(a34/a43);
+  a45=(a12*a34);
+  a40=(a40/a43);
+  a46=(a10*a40);
+  a45=(a45-a46);
+  a46=(a39*a15);
+  a07=(a07-a46);
+  a44=(a44/a43);
+  a46=(a07*a44);
+  a45=(a45+a46);
+  a46=(a39*a38);
+  a26=(a26+a46);
+  a42=(a42/a43);
+  a46=(a26*a42);
+  a45=(a45+a46);
+  a46=(a45*a40);
+  a10=(a10+a46);
+  a34=(a45*a34);
+  a12=(a12-a34);
+  a12=casadi_sq(a12);
+  a34=casadi_sq(a10);
+  a12=(a12+a34);
+  a34=(a45*a44);
+  a07=(a07-a34);
+  a34=casadi_sq(a07);
+  a12=(a12+a34);
+  a34=(a45*a42);
+  a26=(a26-a34);
+  a34=casadi_sq(a26);
+  a12=(a12+a34);
+  a12=sqrt(a12);
+  a10=(a10/a12);
+  a34=casadi_sq(a00);
+  a14=(a14*a34);
+  a14=(a14/a06);
+  a46=(a14*a20);
+  a03=(a03*a34);
+  a03=(a03/a06);
+  a47=(a03*a08);
+  a11=(a11*a34);
+  a11=(a11/a06);
+  a34=(a11*a08);
+  a47=(a47+a34);
+  a46=(a46-a47);
+  a47=(a16*a01);
+  a34=(a47*a02);
+  a34=(a34*a13);
+  a34=(a34*a05);
+  a34=(a34/a06);
+  a34=(a34*a18);
+  a48=(a34*a21);
+  a46=(a46+a48);
+  a48=casadi_sq(a16);
+  a48=(a48*a01);
+  a49=(a48*a02);
+  a49=(a49*a13);
+  a49=(a49*a05);
+  a49=(a49/a06);
+  a50=(a49*a20);
+  a17=cos(a17);
+  a51=casadi_sq(a17);
+  a50=(a50*a51);
+  a46=(a46+a50);
+  a22=(a22*a16);
+  a22=(a22*a01);
+  a50=(a22*a02);
+  a50=(a50*a13);
+  a50=(a50*a05);
+  a50=(a50*a00);
+  a50=(a50/a06);
+  a50=(a50*a20);
+  a50=(a50*a17);
+  a46=(a46+a50);
+  a10=(a10*a46);
+  a07=(a07/a12);
+  a50=arg[1]? arg[1][4] : 0;
+  a52=(a50/a06);
+  a53=(a50*a05);
+  a53=(a53/a06);
+  a52=(a52+a53);
+  a03=(a03*a09);
+  a52=(a52+a03);
+  a11=(a11*a09);
+  a52=(a52+a11);
+  a14=(a14*a21);
+  a52=(a52-a14);
+  a34=(a34*a20);
+  a52=(a52+a34);
+  a49=(a49*a51);
+  a49=(a49*a21);
+  a52=(a52-a49);
+  a30=(a30*a16);
+  a30=(a30*a01);
+  a30=(a30*a02);
+  a30=(a30*a13);
+  a30=(a30*a05);
+  a30=(a30*a00);
+  a30=(a30/a06);
+  a30=(a30*a17);
+  a30=(a30*a21);
+  a52=(a52+a30);
+  a07=(a07*a52);
+  a10=(a10+a07);
+  a26=(a26/a12);
+  a01=(a50*a01);
+  a01=(a01*a02);
+  a07=(a01/a06);
+  a07=(a07*a08);
+  a30=(a16*a27);
+  a30=(a30/a06);
+  a30=(a30*a18);
+  a21=(a16*a05);
+  a21=(a21*a27);
+  a21=(a21/a06);
+  a21=(a21*a18);
+  a30=(a30+a21);
+  a07=(a07-a30);
+  a50=(a50*a02);
+  a50=(a50*a05);
+  a50=(a50/a06);
+  a50=(a50*a08);
+  a07=(a07+a50);
+  a16=(a16*a28);
+  a16=(a16*a29);
+  a16=(a16*a25);
+  a16=(a16*a05);
+  a16=(a16/a06);
+  a16=(a16*a18);
+  a07=(a07-a16);
+  a01=(a01*a13);
+  a01=(a01*a05);
+  a01=(a01/a06);
+  a01=(a01*a20);
+  a07=(a07-a01);
+  a47=(a47*a29);
+  a47=(a47*a13);
+  a47=(a47*a05);
+  a47=(a47/a06);
+  a47=(a47*a18);
+  a47=(a47*a32);
+  a07=(a07+a47);
+  a48=(a48*a29);
+  a48=(a48*a13);
+  a48=(a48*a05);
+  a48=(a48/a06);
+  a19=sin(a19);
+  a48=(a48*a19);
+  a48=(a48*a51);
+  a07=(a07+a48);
+  a22=(a22*a29);
+  a22=(a22*a13);
+  a22=(a22*a05);
+  a22=(a22*a00);
+  a22=(a22/a06);
+  a22=(a22*a19);
+  a22=(a22*a17);
+  a07=(a07+a22);
+  a26=(a26*a07);
+  a10=(a10+a26);
+  a10=(a10/a12);
+  a31=(a31*a10);
+  a12=(a46/a23);
+  a24=(a24*a07);
+  a12=(a12+a24);
+  a31=(a31-a12);
+  a40=(a40*a46);
+  a44=(a44*a52);
+  a40=(a40-a44);
+  a42=(a42*a07);
+  a40=(a40-a42);
+  a45=(a45*a10);
+  a40=(a40+a45);
+  a40=(a40/a43);
+  a33=(a33*a40);
+  a31=(a31-a33);
+  a38=(a38*a07);
+  a36=(a36*a46);
+  a15=(a15*a52);
+  a36=(a36+a15);
+  a38=(a38-a36);
+  a39=(a39*a10);
+  a38=(a38+a39);
+  a41=(a41*a40);
+  a38=(a38-a41);
+  a38=(a38/a35);
+  a35=(a38/a23);
+  a31=(a31-a35);
+  a31=(a31/a23);
+  if (res[0]!=0) res[0][3]=a31;
+  if (res[0]!=0) res[0][4]=a40;
+  a10=(-a10);
+  if (res[0]!=0) res[0][5]=a10;
+  if (res[0]!=0) res[0][6]=a04;
+  if (res[1]!=0) res[1][0]=a38;
+  a37=(a37*a38);
+  if (res[1]!=0) res[1][1]=a37;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f125(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_rhs_nd_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_rhs_nd_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_rhs_nd_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_rhs_nd_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_rhs_nd_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_rhs_nd_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_neg_rhs_nd_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_rhs_nd_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "xhat";
+    case 1: return "groups";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_rhs_nd_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xhat_dot";
+    case 1: return "lambda_hat";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_nd_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_nd_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_neg_state_scale:(p[12])->(scale[7]) */
+static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0]? arg[0][7] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  a1=1.;
+  if (res[0]!=0) res[0][2]=a1;
+  a2=arg[0]? arg[0][9] : 0;
+  a0=(a0*a2);
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a2;
+  if (res[0]!=0) res[0][6]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f126(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_state_scale_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_state_scale_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_state_scale_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_neg_state_scale_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_state_scale_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_neg_state_scale_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_neg_state_scale_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_state_scale_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_state_scale_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "scale";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_state_scale_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_state_scale_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_pos_base:(x[7],p[12])->(base[6]) */
+static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f127(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_base_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_base_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_base_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_base_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_base_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_base_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_pos_base_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_base_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_base_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "base";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_base_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_base_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_pos_bias:(x[7],p[12])->(h[3]) */
+static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27;
+  a00=arg[1]? arg[1][4] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][5] : 0;
+  a04=casadi_sq(a03);
+  a02=(a02*a04);
+  a05=arg[0]? arg[0][2] : 0;
+  a06=arg[1]? arg[1][10] : 0;
+  a07=arg[0]? arg[0][6] : 0;
+  a08=sin(a07);
+  a09=(a06*a08);
+  a10=(a05+a09);
+  a11=sin(a10);
+  a12=(a02*a11);
+  a13=arg[1]? arg[1][3] : 0;
+  a14=arg[1]? arg[1][0] : 0;
+  a15=(a13*a14);
+  a15=(a15*a04);
+  a16=sin(a05);
+  a17=(a15*a16);
+  a12=(a12-a17);
+  a17=arg[1]? arg[1][2] : 0;
+  a18=(a17*a01);
+  a18=(a18*a04);
+  a04=(a18*a16);
+  a12=(a12-a04);
+  a04=(a06*a00);
+  a19=(a04*a01);
+  a20=arg[1]? arg[1][9] : 0;
+  a21=casadi_sq(a20);
+  a19=(a19*a21);
+  a19=(a19*a08);
+  a10=cos(a10);
+  a22=(a19*a10);
+  a12=(a12+a22);
+  a22=casadi_sq(a06);
+  a22=(a22*a00);
+  a23=(a22*a01);
+  a23=(a23*a21);
+  a24=(a23*a11);
+  a07=cos(a07);
+  a25=casadi_sq(a07);
+  a24=(a24*a25);
+  a12=(a12+a24);
+  a24=2.;
+  a24=(a24*a06);
+  a24=(a24*a00);
+  a26=(a24*a01);
+  a26=(a26*a20);
+  a26=(a26*a03);
+  a26=(a26*a11);
+  a26=(a26*a07);
+  a12=(a12+a26);
+  if (res[0]!=0) res[0][0]=a12;
+  a12=arg[1]? arg[1][8] : 0;
+  a26=(a12*a14);
+  a27=(a12*a01);
+  a26=(a26+a27);
+  a05=cos(a05);
+  a15=(a15*a05);
+  a26=(a26+a15);
+  a02=(a02*a10);
+  a26=(a26-a02);
+  a18=(a18*a05);
+  a26=(a26+a18);
+  a19=(a19*a11);
+  a26=(a26+a19);
+  a23=(a23*a25);
+  a23=(a23*a10);
+  a26=(a26-a23);
+  a23=-2.;
+  a23=(a23*a06);
+  a23=(a23*a00);
+  a23=(a23*a01);
+  a23=(a23*a20);
+  a23=(a23*a03);
+  a23=(a23*a07);
+  a23=(a23*a10);
+  a26=(a26+a23);
+  if (res[0]!=0) res[0][1]=a26;
+  a13=(a13*a12);
+  a13=(a13*a14);
+  a13=(a13*a16);
+  a14=arg[1]? arg[1][6] : 0;
+  a14=(a06*a14);
+  a14=(a14*a21);
+  a14=(a14*a08);
+  a13=(a13-a14);
+  a14=(a00*a12);
+  a14=(a14*a01);
+  a14=(a14*a11);
+  a13=(a13-a14);
+  a12=(a12*a17);
+  a12=(a12*a01);
+  a12=(a12*a16);
+  a13=(a13+a12);
+  a00=casadi_sq(a00);
+  a06=(a06*a00);
+  a06=(a06*a01);
+  a06=(a06*a21);
+  a06=(a06*a08);
+  a13=(a13-a06);
+  a04=(a04*a17);
+  a04=(a04*a01);
+  a04=(a04*a21);
+  a04=(a04*a08);
+  a08=cos(a09);
+  a04=(a04*a08);
+  a13=(a13+a04);
+  a22=(a22*a17);
+  a22=(a22*a01);
+  a22=(a22*a21);
+  a09=sin(a09);
+  a22=(a22*a09);
+  a22=(a22*a25);
+  a13=(a13+a22);
+  a24=(a24*a17);
+  a24=(a24*a01);
+  a24=(a24*a20);
+  a24=(a24*a03);
+  a24=(a24*a09);
+  a24=(a24*a07);
+  a13=(a13+a24);
+  if (res[0]!=0) res[0][2]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f128(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_bias_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_bias_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_bias_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_bias_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_bias_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_bias_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_pos_bias_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_bias_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_bias_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_bias_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_bias_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_pos_contact_force:(x[7],p[12])->(lambda[2],lambda_nt[2]) */
+static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=1.;
+  a05=casadi_sq(a03);
+  a05=(a04+a05);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=(a06*a01);
+  a08=arg[0]? arg[0][2] : 0;
+  a09=cos(a08);
+  a10=(a07*a09);
+  a11=arg[1]? arg[1][4] : 0;
+  a12=(a11*a02);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a16=(a13*a15);
+  a17=(a08+a16);
+  a18=cos(a17);
+  a19=(a12*a18);
+  a10=(a10-a19);
+  a19=arg[1]? arg[1][2] : 0;
+  a20=(a19*a02);
+  a21=(a20*a09);
+  a10=(a10+a21);
+  a21=casadi_sq(a10);
+  a05=(a05+a21);
+  a05=sqrt(a05);
+  a21=(a03/a05);
+  a22=(a21/a05);
+  a23=casadi_sq(a22);
+  a24=casadi_sq(a21);
+  a04=(a04-a24);
+  a24=casadi_sq(a04);
+  a23=(a23+a24);
+  a24=casadi_sq(a00);
+  a23=(a23+a24);
+  a24=(a10/a05);
+  a25=(a21*a24);
+  a26=casadi_sq(a25);
+  a23=(a23+a26);
+  a23=sqrt(a23);
+  a26=(a00/a23);
+  a27=arg[1]? arg[1][8] : 0;
+  a28=(a27*a01);
+  a29=(a27*a02);
+  a28=(a28+a29);
+  a29=arg[0]? arg[0][5] : 0;
+  a30=casadi_sq(a29);
+  a31=(a07*a30);
+  a32=(a31*a09);
+  a28=(a28+a32);
+  a32=(a12*a30);
+  a33=(a32*a18);
+  a28=(a28-a33);
+  a30=(a20*a30);
+  a09=(a30*a09);
+  a28=(a28+a09);
+  a09=(a13*a11);
+  a33=(a09*a02);
+  a34=arg[1]? arg[1][9] : 0;
+  a35=casadi_sq(a34);
+  a33=(a33*a35);
+  a33=(a33*a15);
+  a17=sin(a17);
+  a36=(a33*a17);
+  a28=(a28+a36);
+  a36=casadi_sq(a13);
+  a36=(a36*a11);
+  a37=(a36*a02);
+  a37=(a37*a35);
+  a14=cos(a14);
+  a38=casadi_sq(a14);
+  a39=(a37*a38);
+  a39=(a39*a18);
+  a28=(a28-a39);
+  a39=-2.;
+  a40=(a39*a13);
+  a40=(a40*a11);
+  a40=(a40*a02);
+  a40=(a40*a34);
+  a40=(a40*a29);
+  a40=(a40*a14);
+  a40=(a40*a18);
+  a28=(a28+a40);
+  a40=(a26*a28);
+  a04=(a04/a23);
+  a32=(a32*a17);
+  a08=sin(a08);
+  a31=(a31*a08);
+  a32=(a32-a31);
+  a30=(a30*a08);
+  a32=(a32-a30);
+  a33=(a33*a18);
+  a32=(a32+a33);
+  a37=(a37*a17);
+  a37=(a37*a38);
+  a32=(a32+a37);
+  a37=2.;
+  a37=(a37*a13);
+  a37=(a37*a11);
+  a33=(a37*a02);
+  a33=(a33*a34);
+  a33=(a33*a29);
+  a33=(a33*a17);
+  a33=(a33*a14);
+  a32=(a32+a33);
+  a33=(a04*a32);
+  a40=(a40-a33);
+  a25=(a25/a23);
+  a33=(a06*a27);
+  a33=(a33*a01);
+  a33=(a33*a08);
+  a18=arg[1]? arg[1][6] : 0;
+  a30=(a13*a18);
+  a30=(a30*a35);
+  a30=(a30*a15);
+  a33=(a33-a30);
+  a30=(a11*a27);
+  a30=(a30*a02);
+  a30=(a30*a17);
+  a33=(a33-a30);
+  a27=(a27*a19);
+  a27=(a27*a02);
+  a27=(a27*a08);
+  a33=(a33+a27);
+  a27=casadi_sq(a11);
+  a13=(a13*a27);
+  a13=(a13*a02);
+  a13=(a13*a35);
+  a13=(a13*a15);
+  a33=(a33-a13);
+  a09=(a09*a19);
+  a09=(a09*a02);
+  a09=(a09*a35);
+  a09=(a09*a15);
+  a15=cos(a16);
+  a09=(a09*a15);
+  a33=(a33+a09);
+  a36=(a36*a19);
+  a36=(a36*a02);
+  a36=(a36*a35);
+  a16=sin(a16);
+  a36=(a36*a16);
+  a36=(a36*a38);
+  a33=(a33+a36);
+  a37=(a37*a19);
+  a37=(a37*a02);
+  a37=(a37*a34);
+  a37=(a37*a29);
+  a37=(a37*a16);
+  a37=(a37*a14);
+  a33=(a33+a37);
+  a37=(a25*a33);
+  a40=(a40+a37);
+  a37=(a10*a21);
+  a14=arg[1]? arg[1][5] : 0;
+  a14=(a14+a18);
+  a06=casadi_sq(a06);
+  a06=(a06*a01);
+  a14=(a14+a06);
+  a27=(a27*a02);
+  a14=(a14+a27);
+  a27=casadi_sq(a19);
+  a27=(a27*a02);
+  a14=(a14+a27);
+  a39=(a39*a11);
+  a39=(a39*a19);
+  a39=(a39*a02);
+  a39=(a39*a15);
+  a14=(a14+a39);
+  a39=(a14*a24);
+  a37=(a37+a39);
+  a39=(a37/a05);
+  a22=(a22/a23);
+  a15=(a39*a22);
+  a02=(a37*a21);
+  a10=(a10-a02);
+  a02=(a10*a04);
+  a15=(a15+a02);
+  a07=(a07*a08);
+  a12=(a12*a17);
+  a07=(a07-a12);
+  a20=(a20*a08);
+  a07=(a07+a20);
+  a20=(a07*a26);
+  a15=(a15-a20);
+  a37=(a37*a24);
+  a14=(a14-a37);
+  a37=(a14*a25);
+  a15=(a15-a37);
+  a37=(a15*a04);
+  a10=(a10-a37);
+  a37=(a15*a22);
+  a37=(a37-a39);
+  a39=(a07*a24);
+  a05=(a39/a05);
+  a20=(a05*a22);
+  a21=(a39*a21);
+  a08=(a21*a04);
+  a20=(a20-a08);
+  a08=(a03*a26);
+  a20=(a20-a08);
+  a39=(a39*a24);
+  a39=(a07-a39);
+  a24=(a39*a25);
+  a20=(a20-a24);
+  a22=(a20*a22);
+  a22=(a22-a05);
+  a05=casadi_sq(a22);
+  a04=(a20*a04);
+  a21=(a21+a04);
+  a04=casadi_sq(a21);
+  a05=(a05+a04);
+  a04=(a20*a26);
+  a03=(a03+a04);
+  a04=casadi_sq(a03);
+  a05=(a05+a04);
+  a04=(a20*a25);
+  a39=(a39+a04);
+  a04=casadi_sq(a39);
+  a05=(a05+a04);
+  a05=sqrt(a05);
+  a22=(a22/a05);
+  a04=(a37*a22);
+  a21=(a21/a05);
+  a24=(a10*a21);
+  a04=(a04-a24);
+  a26=(a15*a26);
+  a07=(a07+a26);
+  a03=(a03/a05);
+  a26=(a07*a03);
+  a04=(a04+a26);
+  a25=(a15*a25);
+  a14=(a14+a25);
+  a39=(a39/a05);
+  a25=(a14*a39);
+  a04=(a04+a25);
+  a25=(a04*a21);
+  a10=(a10+a25);
+  a22=(a04*a22);
+  a37=(a37-a22);
+  a37=casadi_sq(a37);
+  a22=casadi_sq(a10);
+  a37=(a37+a22);
+  a22=(a04*a03);
+  a07=(a07-a22);
+  a22=casadi_sq(a07);
+  a37=(a37+a22);
+  a22=(a04*a39);
+  a14=(a14-a22);
+  a22=casadi_sq(a14);
+  a37=(a37+a22);
+  a37=sqrt(a37);
+  a10=(a10/a37);
+  a10=(a10*a32);
+  a07=(a07/a37);
+  a07=(a07*a28);
+  a10=(a10+a07);
+  a14=(a14/a37);
+  a14=(a14*a33);
+  a10=(a10+a14);
+  a10=(a10/a37);
+  a15=(a15*a10);
+  a40=(a40+a15);
+  a21=(a21*a32);
+  a03=(a03*a28);
+  a21=(a21-a03);
+  a39=(a39*a33);
+  a21=(a21-a39);
+  a04=(a04*a10);
+  a21=(a21+a04);
+  a21=(a21/a05);
+  a20=(a20*a21);
+  a40=(a40-a20);
+  a40=(a40/a23);
+  if (res[0]!=0) res[0][0]=a40;
+  a00=(a00*a40);
+  a00=(-a00);
+  if (res[0]!=0) res[0][1]=a00;
+  if (res[1]!=0) res[1][0]=a40;
+  if (res[1]!=0) res[1][1]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f129(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_contact_force_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_contact_force_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_contact_force_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_contact_force_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_contact_force_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_contact_force_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_pos_contact_force_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_contact_force_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_contact_force_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "lambda";
+    case 1: return "lambda_nt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_contact_force_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_contact_force_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    case 1: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_pos_drawing:(x[7],p[12])->(points[10]) */
+static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a1;
+  a2=arg[1]? arg[1][2] : 0;
+  a3=arg[0]? arg[0][2] : 0;
+  a4=sin(a3);
+  a5=(a2*a4);
+  a6=(a0+a5);
+  if (res[0]!=0) res[0][2]=a6;
+  a6=cos(a3);
+  a2=(a2*a6);
+  a7=(a1-a2);
+  if (res[0]!=0) res[0][3]=a7;
+  a7=arg[1]? arg[1][3] : 0;
+  a4=(a7*a4);
+  a4=(a0+a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a7=(a7*a6);
+  a7=(a1-a7);
+  if (res[0]!=0) res[0][5]=a7;
+  a7=arg[1]? arg[1][4] : 0;
+  a6=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a6=(a6*a4);
+  a3=(a3+a6);
+  a6=sin(a3);
+  a6=(a7*a6);
+  a6=(a0-a6);
+  a6=(a6+a5);
+  if (res[0]!=0) res[0][6]=a6;
+  a3=cos(a3);
+  a7=(a7*a3);
+  a7=(a1+a7);
+  a7=(a7-a2);
+  if (res[0]!=0) res[0][7]=a7;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f130(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_drawing_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_drawing_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_pos_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "points";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s17;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_pos_energy:(x[7],p[12])->(E) */
+static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][5] : 0;
+  a01=(a00*a01);
+  a02=arg[0]? arg[0][5] : 0;
+  a03=casadi_sq(a02);
+  a01=(a01*a03);
+  a04=arg[1]? arg[1][6] : 0;
+  a05=(a00*a04);
+  a05=(a05*a03);
+  a01=(a01+a05);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a00*a05);
+  a07=arg[0]? arg[0][3] : 0;
+  a08=casadi_sq(a07);
+  a09=(a06*a08);
+  a01=(a01+a09);
+  a09=arg[0]? arg[0][4] : 0;
+  a10=casadi_sq(a09);
+  a06=(a06*a10);
+  a01=(a01+a06);
+  a06=arg[1]? arg[1][1] : 0;
+  a11=(a00*a06);
+  a08=(a11*a08);
+  a01=(a01+a08);
+  a11=(a11*a10);
+  a01=(a01+a11);
+  a11=arg[1]? arg[1][3] : 0;
+  a10=casadi_sq(a11);
+  a10=(a00*a10);
+  a10=(a10*a05);
+  a10=(a10*a03);
+  a01=(a01+a10);
+  a10=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a10);
+  a12=(a00*a08);
+  a12=(a12*a06);
+  a12=(a12*a03);
+  a01=(a01+a12);
+  a12=arg[1]? arg[1][8] : 0;
+  a13=(a12*a05);
+  a14=arg[0]? arg[0][1] : 0;
+  a13=(a13*a14);
+  a01=(a01+a13);
+  a13=(a12*a06);
+  a13=(a13*a14);
+  a01=(a01+a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=casadi_sq(a13);
+  a14=(a00*a14);
+  a14=(a14*a06);
+  a14=(a14*a03);
+  a01=(a01+a14);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=casadi_sq(a14);
+  a00=(a00*a15);
+  a15=(a00*a04);
+  a16=arg[1]? arg[1][9] : 0;
+  a17=casadi_sq(a16);
+  a15=(a15*a17);
+  a18=arg[0]? arg[0][6] : 0;
+  a19=cos(a18);
+  a20=casadi_sq(a19);
+  a15=(a15*a20);
+  a01=(a01+a15);
+  a15=(a11*a12);
+  a15=(a15*a05);
+  a21=arg[0]? arg[0][2] : 0;
+  a22=cos(a21);
+  a15=(a15*a22);
+  a01=(a01-a15);
+  a15=(a10*a12);
+  a15=(a15*a06);
+  a18=sin(a18);
+  a18=(a14*a18);
+  a23=(a21+a18);
+  a24=cos(a23);
+  a15=(a15*a24);
+  a01=(a01+a15);
+  a12=(a12*a13);
+  a12=(a12*a06);
+  a12=(a12*a22);
+  a01=(a01-a12);
+  a04=(a14*a04);
+  a04=(a04*a16);
+  a04=(a04*a02);
+  a04=(a04*a19);
+  a01=(a01+a04);
+  a00=(a00*a08);
+  a00=(a00*a06);
+  a00=(a00*a17);
+  a00=(a00*a20);
+  a01=(a01+a00);
+  a11=(a11*a05);
+  a11=(a11*a02);
+  a05=(a11*a07);
+  a05=(a05*a22);
+  a01=(a01+a05);
+  a11=(a11*a09);
+  a21=sin(a21);
+  a11=(a11*a21);
+  a01=(a01+a11);
+  a11=(a10*a13);
+  a11=(a11*a06);
+  a11=(a11*a03);
+  a18=cos(a18);
+  a11=(a11*a18);
+  a01=(a01-a11);
+  a11=(a10*a06);
+  a11=(a11*a02);
+  a03=(a11*a07);
+  a03=(a03*a24);
+  a01=(a01-a03);
+  a11=(a11*a09);
+  a23=sin(a23);
+  a11=(a11*a23);
+  a01=(a01-a11);
+  a11=(a13*a06);
+  a11=(a11*a02);
+  a03=(a11*a07);
+  a03=(a03*a22);
+  a01=(a01+a03);
+  a11=(a11*a09);
+  a11=(a11*a21);
+  a01=(a01+a11);
+  a08=(a14*a08);
+  a08=(a08*a06);
+  a08=(a08*a16);
+  a08=(a08*a02);
+  a08=(a08*a19);
+  a01=(a01+a08);
+  a14=(a14*a10);
+  a10=(a14*a06);
+  a10=(a10*a16);
+  a07=(a10*a07);
+  a07=(a07*a19);
+  a07=(a07*a24);
+  a01=(a01-a07);
+  a10=(a10*a09);
+  a10=(a10*a23);
+  a10=(a10*a19);
+  a01=(a01-a10);
+  a14=(a14*a13);
+  a14=(a14*a06);
+  a14=(a14*a16);
+  a14=(a14*a02);
+  a14=(a14*a19);
+  a14=(a14*a18);
+  a01=(a01-a14);
+  if (res[0]!=0) res[0][0]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f131(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_energy_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_energy_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_energy_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_energy_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_energy_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_energy_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_pos_energy_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_energy_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_energy_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "E";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_energy_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_energy_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_pos_kinematics:(x[7],p[12])->(bodies[12]) */
+static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[1]? arg[1][3] : 0;
+  a02=arg[0]? arg[0][2] : 0;
+  a03=sin(a02);
+  a04=(a01*a03);
+  a04=(a00+a04);
+  if (res[0]!=0) res[0][0]=a04;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=cos(a02);
+  a06=(a01*a05);
+  a06=(a04-a06);
+  if (res[0]!=0) res[0][1]=a06;
+  a06=arg[0]? arg[0][3] : 0;
+  a07=arg[0]? arg[0][5] : 0;
+  a01=(a01*a07);
+  a08=(a01*a05);
+  a08=(a06+a08);
+  if (res[0]!=0) res[0][2]=a08;
+  a08=arg[0]? arg[0][4] : 0;
+  a01=(a01*a03);
+  a01=(a08+a01);
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a02;
+  if (res[0]!=0) res[0][5]=a07;
+  a01=arg[1]? arg[1][4] : 0;
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a11=(a09*a11);
+  a02=(a02+a11);
+  a11=sin(a02);
+  a12=(a01*a11);
+  a00=(a00-a12);
+  a13=arg[1]? arg[1][2] : 0;
+  a03=(a13*a03);
+  a00=(a00+a03);
+  if (res[0]!=0) res[0][6]=a00;
+  a00=cos(a02);
+  a14=(a01*a00);
+  a04=(a04+a14);
+  a13=(a13*a05);
+  a04=(a04-a13);
+  if (res[0]!=0) res[0][7]=a04;
+  a13=(a13-a14);
+  a13=(a07*a13);
+  a06=(a06+a13);
+  a01=(a09*a01);
+  a13=arg[1]? arg[1][9] : 0;
+  a01=(a01*a13);
+  a10=cos(a10);
+  a14=(a01*a10);
+  a14=(a14*a00);
+  a06=(a06-a14);
+  if (res[0]!=0) res[0][8]=a06;
+  a03=(a03-a12);
+  a03=(a07*a03);
+  a08=(a08+a03);
+  a01=(a01*a11);
+  a01=(a01*a10);
+  a08=(a08-a01);
+  if (res[0]!=0) res[0][9]=a08;
+  if (res[0]!=0) res[0][10]=a02;
+  a09=(a09*a13);
+  a09=(a09*a10);
+  a07=(a07+a09);
+  if (res[0]!=0) res[0][11]=a07;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f132(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_kinematics_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_kinematics_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_kinematics_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_kinematics_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_kinematics_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_kinematics_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_pos_kinematics_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_kinematics_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_kinematics_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "bodies";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_kinematics_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_kinematics_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_pos_mass_matrix:(x[7],p[12])->(M[3x3]) */
+static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00+a01);
+  if (res[0]!=0) res[0][0]=a02;
+  a03=0.;
+  if (res[0]!=0) res[0][1]=a03;
+  a04=arg[1]? arg[1][3] : 0;
+  a05=(a04*a00);
+  a06=arg[0]? arg[0][2] : 0;
+  a07=cos(a06);
+  a08=(a05*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a09*a01);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a12=sin(a12);
+  a11=(a11*a12);
+  a12=(a06+a11);
+  a13=cos(a12);
+  a13=(a10*a13);
+  a08=(a08-a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a13*a01);
+  a07=(a14*a07);
+  a08=(a08+a07);
+  if (res[0]!=0) res[0][2]=a08;
+  if (res[0]!=0) res[0][3]=a03;
+  if (res[0]!=0) res[0][4]=a02;
+  a06=sin(a06);
+  a05=(a05*a06);
+  a12=sin(a12);
+  a10=(a10*a12);
+  a05=(a05-a10);
+  a14=(a14*a06);
+  a05=(a05+a14);
+  if (res[0]!=0) res[0][5]=a05;
+  if (res[0]!=0) res[0][6]=a08;
+  if (res[0]!=0) res[0][7]=a05;
+  a05=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a05=(a05+a08);
+  a04=casadi_sq(a04);
+  a04=(a04*a00);
+  a05=(a05+a04);
+  a04=casadi_sq(a09);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=casadi_sq(a13);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=-2.;
+  a04=(a04*a09);
+  a04=(a04*a13);
+  a04=(a04*a01);
+  a11=cos(a11);
+  a04=(a04*a11);
+  a05=(a05+a04);
+  if (res[0]!=0) res[0][8]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f133(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_mass_matrix_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_mass_matrix_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_mass_matrix_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_mass_matrix_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_mass_matrix_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_mass_matrix_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_pos_mass_matrix_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_mass_matrix_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_mass_matrix_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_mass_matrix_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_mass_matrix_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_pos_max_duration:(p[12])->(T_max) */
+static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=60.;
+  a1=arg[0]? arg[0][9] : 0;
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f134(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_max_duration_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_max_duration_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_max_duration_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_max_duration_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_max_duration_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_max_duration_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_pos_max_duration_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_max_duration_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_max_duration_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "T_max";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_max_duration_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_max_duration_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_pos_motor:(x[7],p[12])->(torque,power) */
+static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56;
+  a00=arg[1]? arg[1][4] : 0;
+  a01=arg[1]? arg[1][2] : 0;
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][1] : 0;
+  a02=(a02*a03);
+  a04=arg[1]? arg[1][3] : 0;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04*a05);
+  a07=arg[0]? arg[0][2] : 0;
+  a08=cos(a07);
+  a09=(a06*a08);
+  a10=(a00*a03);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a13=sin(a12);
+  a14=(a11*a13);
+  a15=(a07+a14);
+  a16=cos(a15);
+  a17=(a10*a16);
+  a09=(a09-a17);
+  a17=(a01*a03);
+  a18=(a17*a08);
+  a09=(a09+a18);
+  a18=(a05+a03);
+  a19=1.;
+  a20=casadi_sq(a18);
+  a20=(a19+a20);
+  a21=casadi_sq(a09);
+  a20=(a20+a21);
+  a20=sqrt(a20);
+  a21=(a18/a20);
+  a22=(a09*a21);
+  a23=arg[1]? arg[1][5] : 0;
+  a24=arg[1]? arg[1][6] : 0;
+  a23=(a23+a24);
+  a25=casadi_sq(a04);
+  a25=(a25*a05);
+  a23=(a23+a25);
+  a25=casadi_sq(a00);
+  a26=(a25*a03);
+  a23=(a23+a26);
+  a27=casadi_sq(a01);
+  a27=(a27*a03);
+  a23=(a23+a27);
+  a27=-2.;
+  a28=(a27*a00);
+  a28=(a28*a01);
+  a28=(a28*a03);
+  a29=cos(a14);
+  a28=(a28*a29);
+  a23=(a23+a28);
+  a28=(a09/a20);
+  a30=(a23*a28);
+  a22=(a22+a30);
+  a30=(a22*a21);
+  a09=(a09-a30);
+  a30=(a22/a20);
+  a31=(a21/a20);
+  a32=casadi_sq(a31);
+  a33=casadi_sq(a21);
+  a19=(a19-a33);
+  a33=casadi_sq(a19);
+  a32=(a32+a33);
+  a33=arg[1]? arg[1][11] : 0;
+  a34=casadi_sq(a33);
+  a32=(a32+a34);
+  a34=(a21*a28);
+  a35=casadi_sq(a34);
+  a32=(a32+a35);
+  a32=sqrt(a32);
+  a31=(a31/a32);
+  a35=(a30*a31);
+  a19=(a19/a32);
+  a36=(a09*a19);
+  a35=(a35+a36);
+  a07=sin(a07);
+  a36=(a06*a07);
+  a15=sin(a15);
+  a37=(a10*a15);
+  a36=(a36-a37);
+  a37=(a17*a07);
+  a36=(a36+a37);
+  a33=(a33/a32);
+  a37=(a36*a33);
+  a35=(a35-a37);
+  a37=(a22*a28);
+  a23=(a23-a37);
+  a34=(a34/a32);
+  a37=(a23*a34);
+  a35=(a35-a37);
+  a37=(a35*a19);
+  a09=(a09-a37);
+  a37=(a35*a31);
+  a37=(a37-a30);
+  a30=(a36*a28);
+  a38=(a30/a20);
+  a39=(a38*a31);
+  a40=(a30*a21);
+  a41=(a40*a19);
+  a39=(a39-a41);
+  a41=(a18*a33);
+  a39=(a39-a41);
+  a41=(a30*a28);
+  a41=(a36-a41);
+  a42=(a41*a34);
+  a39=(a39-a42);
+  a31=(a39*a31);
+  a31=(a31-a38);
+  a38=casadi_sq(a31);
+  a42=(a39*a19);
+  a40=(a40+a42);
+  a42=casadi_sq(a40);
+  a38=(a38+a42);
+  a42=(a39*a33);
+  a18=(a18+a42);
+  a42=casadi_sq(a18);
+  a38=(a38+a42);
+  a42=(a39*a34);
+  a41=(a41+a42);
+  a42=casadi_sq(a41);
+  a38=(a38+a42);
+  a38=sqrt(a38);
+  a31=(a31/a38);
+  a42=(a37*a31);
+  a40=(a40/a38);
+  a43=(a09*a40);
+  a42=(a42-a43);
+  a43=(a35*a33);
+  a36=(a36+a43);
+  a18=(a18/a38);
+  a43=(a36*a18);
+  a42=(a42+a43);
+  a43=(a35*a34);
+  a23=(a23+a43);
+  a41=(a41/a38);
+  a43=(a23*a41);
+  a42=(a42+a43);
+  a43=(a42*a40);
+  a09=(a09+a43);
+  a31=(a42*a31);
+  a37=(a37-a31);
+  a37=casadi_sq(a37);
+  a31=casadi_sq(a09);
+  a37=(a37+a31);
+  a31=(a42*a18);
+  a36=(a36-a31);
+  a31=casadi_sq(a36);
+  a37=(a37+a31);
+  a31=(a42*a41);
+  a23=(a23-a31);
+  a31=casadi_sq(a23);
+  a37=(a37+a31);
+  a37=sqrt(a37);
+  a09=(a09/a37);
+  a31=arg[0]? arg[0][5] : 0;
+  a43=casadi_sq(a31);
+  a44=(a10*a43);
+  a45=(a44*a15);
+  a06=(a06*a43);
+  a46=(a06*a07);
+  a45=(a45-a46);
+  a17=(a17*a43);
+  a46=(a17*a07);
+  a45=(a45-a46);
+  a46=(a11*a00);
+  a47=(a46*a03);
+  a48=arg[1]? arg[1][9] : 0;
+  a49=casadi_sq(a48);
+  a47=(a47*a49);
+  a47=(a47*a13);
+  a50=(a47*a16);
+  a45=(a45+a50);
+  a50=casadi_sq(a11);
+  a50=(a50*a00);
+  a51=(a50*a03);
+  a51=(a51*a49);
+  a52=(a51*a15);
+  a12=cos(a12);
+  a53=casadi_sq(a12);
+  a52=(a52*a53);
+  a45=(a45+a52);
+  a52=2.;
+  a52=(a52*a11);
+  a52=(a52*a00);
+  a54=(a52*a03);
+  a54=(a54*a48);
+  a54=(a54*a31);
+  a54=(a54*a15);
+  a54=(a54*a12);
+  a45=(a45+a54);
+  a09=(a09*a45);
+  a36=(a36/a37);
+  a54=arg[1]? arg[1][8] : 0;
+  a55=(a54*a05);
+  a56=(a54*a03);
+  a55=(a55+a56);
+  a06=(a06*a08);
+  a55=(a55+a06);
+  a44=(a44*a16);
+  a55=(a55-a44);
+  a17=(a17*a08);
+  a55=(a55+a17);
+  a47=(a47*a15);
+  a55=(a55+a47);
+  a51=(a51*a53);
+  a51=(a51*a16);
+  a55=(a55-a51);
+  a27=(a27*a11);
+  a27=(a27*a00);
+  a27=(a27*a03);
+  a27=(a27*a48);
+  a27=(a27*a31);
+  a27=(a27*a12);
+  a27=(a27*a16);
+  a55=(a55+a27);
+  a36=(a36*a55);
+  a09=(a09+a36);
+  a23=(a23/a37);
+  a04=(a04*a54);
+  a04=(a04*a05);
+  a04=(a04*a07);
+  a05=(a11*a24);
+  a05=(a05*a49);
+  a05=(a05*a13);
+  a04=(a04-a05);
+  a00=(a00*a54);
+  a00=(a00*a03);
+  a00=(a00*a15);
+  a04=(a04-a00);
+  a54=(a54*a01);
+  a54=(a54*a03);
+  a54=(a54*a07);
+  a04=(a04+a54);
+  a25=(a11*a25);
+  a25=(a25*a03);
+  a25=(a25*a49);
+  a25=(a25*a13);
+  a04=(a04-a25);
+  a46=(a46*a01);
+  a46=(a46*a03);
+  a46=(a46*a49);
+  a46=(a46*a13);
+  a46=(a46*a29);
+  a04=(a04+a46);
+  a50=(a50*a01);
+  a50=(a50*a03);
+  a50=(a50*a49);
+  a14=sin(a14);
+  a50=(a50*a14);
+  a50=(a50*a53);
+  a04=(a04+a50);
+  a52=(a52*a01);
+  a52=(a52*a03);
+  a52=(a52*a48);
+  a52=(a52*a31);
+  a52=(a52*a14);
+  a52=(a52*a12);
+  a04=(a04+a52);
+  a23=(a23*a04);
+  a09=(a09+a23);
+  a09=(a09/a37);
+  a37=(a02*a09);
+  a37=(a37*a29);
+  a24=(a24*a09);
+  a26=(a26*a09);
+  a24=(a24+a26);
+  a24=(a24+a05);
+  a24=(a24+a00);
+  a22=(a22*a09);
+  a00=(a21*a45);
+  a28=(a28*a04);
+  a00=(a00+a28);
+  a22=(a22-a00);
+  a40=(a40*a45);
+  a18=(a18*a55);
+  a40=(a40-a18);
+  a41=(a41*a04);
+  a40=(a40-a41);
+  a42=(a42*a09);
+  a40=(a40+a42);
+  a40=(a40/a38);
+  a30=(a30*a40);
+  a22=(a22-a30);
+  a33=(a33*a55);
+  a19=(a19*a45);
+  a33=(a33-a19);
+  a34=(a34*a04);
+  a33=(a33+a34);
+  a35=(a35*a09);
+  a33=(a33+a35);
+  a39=(a39*a40);
+  a33=(a33-a39);
+  a33=(a33/a32);
+  a21=(a21*a33);
+  a22=(a22-a21);
+  a22=(a22/a20);
+  a22=(a10*a22);
+  a22=(a22*a16);
+  a24=(a24+a22);
+  a10=(a10*a40);
+  a10=(a10*a15);
+  a24=(a24+a10);
+  a24=(a24+a25);
+  a37=(a37-a24);
+  a02=(a02*a43);
+  a02=(a02*a14);
+  a37=(a37-a02);
+  if (res[0]!=0) res[0][0]=a37;
+  a11=(a11*a48);
+  a11=(a11*a12);
+  a37=(a37*a11);
+  if (res[1]!=0) res[1][0]=a37;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f135(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_motor_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_motor_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_motor_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_motor_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_motor_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_motor_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_pos_motor_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_motor_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_motor_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "torque";
+    case 1: return "power";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_motor_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_motor_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_pos_rhs:(x[7],p[12])->(xdot[7]) */
+static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52;
+  a00=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1]? arg[1][3] : 0;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=(a01*a02);
+  a04=arg[0]? arg[0][2] : 0;
+  a05=cos(a04);
+  a06=(a03*a05);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=arg[1]? arg[1][1] : 0;
+  a09=(a07*a08);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a12=sin(a11);
+  a13=(a10*a12);
+  a14=(a04+a13);
+  a15=cos(a14);
+  a16=(a09*a15);
+  a06=(a06-a16);
+  a16=arg[1]? arg[1][2] : 0;
+  a17=(a16*a08);
+  a18=(a17*a05);
+  a06=(a06+a18);
+  a18=(a02+a08);
+  a19=1.;
+  a20=casadi_sq(a18);
+  a20=(a19+a20);
+  a21=casadi_sq(a06);
+  a20=(a20+a21);
+  a20=sqrt(a20);
+  a21=(a18/a20);
+  a22=(a06*a21);
+  a23=arg[1]? arg[1][5] : 0;
+  a24=arg[1]? arg[1][6] : 0;
+  a23=(a23+a24);
+  a25=casadi_sq(a01);
+  a25=(a25*a02);
+  a23=(a23+a25);
+  a25=casadi_sq(a07);
+  a26=(a25*a08);
+  a23=(a23+a26);
+  a26=casadi_sq(a16);
+  a26=(a26*a08);
+  a23=(a23+a26);
+  a26=-2.;
+  a27=(a26*a07);
+  a27=(a27*a16);
+  a27=(a27*a08);
+  a28=cos(a13);
+  a27=(a27*a28);
+  a23=(a23+a27);
+  a27=(a06/a20);
+  a29=(a23*a27);
+  a22=(a22+a29);
+  a29=(a22*a21);
+  a06=(a06-a29);
+  a29=(a22/a20);
+  a30=(a21/a20);
+  a31=casadi_sq(a30);
+  a32=casadi_sq(a21);
+  a19=(a19-a32);
+  a32=casadi_sq(a19);
+  a31=(a31+a32);
+  a32=arg[1]? arg[1][11] : 0;
+  a33=casadi_sq(a32);
+  a31=(a31+a33);
+  a33=(a21*a27);
+  a34=casadi_sq(a33);
+  a31=(a31+a34);
+  a31=sqrt(a31);
+  a30=(a30/a31);
+  a34=(a29*a30);
+  a19=(a19/a31);
+  a35=(a06*a19);
+  a34=(a34+a35);
+  a04=sin(a04);
+  a35=(a03*a04);
+  a14=sin(a14);
+  a36=(a09*a14);
+  a35=(a35-a36);
+  a36=(a17*a04);
+  a35=(a35+a36);
+  a32=(a32/a31);
+  a36=(a35*a32);
+  a34=(a34-a36);
+  a36=(a22*a27);
+  a23=(a23-a36);
+  a33=(a33/a31);
+  a36=(a23*a33);
+  a34=(a34-a36);
+  a36=(a34*a19);
+  a06=(a06-a36);
+  a36=(a34*a30);
+  a36=(a36-a29);
+  a29=(a35*a27);
+  a37=(a29/a20);
+  a38=(a37*a30);
+  a39=(a29*a21);
+  a40=(a39*a19);
+  a38=(a38-a40);
+  a40=(a18*a32);
+  a38=(a38-a40);
+  a40=(a29*a27);
+  a40=(a35-a40);
+  a41=(a40*a33);
+  a38=(a38-a41);
+  a30=(a38*a30);
+  a30=(a30-a37);
+  a37=casadi_sq(a30);
+  a41=(a38*a19);
+  a39=(a39+a41);
+  a41=casadi_sq(a39);
+  a37=(a37+a41);
+  a41=(a38*a32);
+  a18=(a18+a41);
+  a41=casadi_sq(a18);
+  a37=(a37+a41);
+  a41=(a38*a33);
+  a40=(a40+a41);
+  a41=casadi_sq(a40);
+  a37=(a37+a41);
+  a37=sqrt(a37);
+  a30=(a30/a37);
+  a41=(a36*a30);
+  a39=(a39/a37);
+  a42=(a06*a39);
+  a41=(a41-a42);
+  a42=(a34*a32);
+  a35=(a35+a42);
+  a18=(a18/a37);
+  a42=(a35*a18);
+  a41=(a41+a42);
+  a42=(a34*a33);
+  a23=(a23+a42);
+  a40=(a40/a37);
+  a42=(a23*a40);
+  a41=(a41+a42);
+  a42=(a41*a39);
+  a06=(a06+a42);
+  a30=(a41*a30);
+  a36=(a36-a30);
+  a36=casadi_sq(a36);
+  a30=casadi_sq(a06);
+  a36=(a36+a30);
+  a30=(a41*a18);
+  a35=(a35-a30);
+  a30=casadi_sq(a35);
+  a36=(a36+a30);
+  a30=(a41*a40);
+  a23=(a23-a30);
+  a30=casadi_sq(a23);
+  a36=(a36+a30);
+  a36=sqrt(a36);
+  a06=(a06/a36);
+  a30=casadi_sq(a00);
+  a09=(a09*a30);
+  a42=(a09*a14);
+  a03=(a03*a30);
+  a43=(a03*a04);
+  a42=(a42-a43);
+  a17=(a17*a30);
+  a30=(a17*a04);
+  a42=(a42-a30);
+  a30=(a10*a07);
+  a43=(a30*a08);
+  a44=arg[1]? arg[1][9] : 0;
+  a45=casadi_sq(a44);
+  a43=(a43*a45);
+  a43=(a43*a12);
+  a46=(a43*a15);
+  a42=(a42+a46);
+  a46=casadi_sq(a10);
+  a46=(a46*a07);
+  a47=(a46*a08);
+  a47=(a47*a45);
+  a48=(a47*a14);
+  a11=cos(a11);
+  a49=casadi_sq(a11);
+  a48=(a48*a49);
+  a42=(a42+a48);
+  a48=2.;
+  a48=(a48*a10);
+  a48=(a48*a07);
+  a50=(a48*a08);
+  a50=(a50*a44);
+  a50=(a50*a00);
+  a50=(a50*a14);
+  a50=(a50*a11);
+  a42=(a42+a50);
+  a06=(a06*a42);
+  a35=(a35/a36);
+  a50=arg[1]? arg[1][8] : 0;
+  a51=(a50*a02);
+  a52=(a50*a08);
+  a51=(a51+a52);
+  a03=(a03*a05);
+  a51=(a51+a03);
+  a09=(a09*a15);
+  a51=(a51-a09);
+  a17=(a17*a05);
+  a51=(a51+a17);
+  a43=(a43*a14);
+  a51=(a51+a43);
+  a47=(a47*a49);
+  a47=(a47*a15);
+  a51=(a51-a47);
+  a26=(a26*a10);
+  a26=(a26*a07);
+  a26=(a26*a08);
+  a26=(a26*a44);
+  a26=(a26*a00);
+  a26=(a26*a11);
+  a26=(a26*a15);
+  a51=(a51+a26);
+  a35=(a35*a51);
+  a06=(a06+a35);
+  a23=(a23/a36);
+  a01=(a01*a50);
+  a01=(a01*a02);
+  a01=(a01*a04);
+  a24=(a10*a24);
+  a24=(a24*a45);
+  a24=(a24*a12);
+  a01=(a01-a24);
+  a07=(a07*a50);
+  a07=(a07*a08);
+  a07=(a07*a14);
+  a01=(a01-a07);
+  a50=(a50*a16);
+  a50=(a50*a08);
+  a50=(a50*a04);
+  a01=(a01+a50);
+  a10=(a10*a25);
+  a10=(a10*a08);
+  a10=(a10*a45);
+  a10=(a10*a12);
+  a01=(a01-a10);
+  a30=(a30*a16);
+  a30=(a30*a08);
+  a30=(a30*a45);
+  a30=(a30*a12);
+  a30=(a30*a28);
+  a01=(a01+a30);
+  a46=(a46*a16);
+  a46=(a46*a08);
+  a46=(a46*a45);
+  a13=sin(a13);
+  a46=(a46*a13);
+  a46=(a46*a49);
+  a01=(a01+a46);
+  a48=(a48*a16);
+  a48=(a48*a08);
+  a48=(a48*a44);
+  a48=(a48*a00);
+  a48=(a48*a13);
+  a48=(a48*a11);
+  a01=(a01+a48);
+  a23=(a23*a01);
+  a06=(a06+a23);
+  a06=(a06/a36);
+  a22=(a22*a06);
+  a36=(a21*a42);
+  a27=(a27*a01);
+  a36=(a36+a27);
+  a22=(a22-a36);
+  a39=(a39*a42);
+  a18=(a18*a51);
+  a39=(a39-a18);
+  a40=(a40*a01);
+  a39=(a39-a40);
+  a41=(a41*a06);
+  a39=(a39+a41);
+  a39=(a39/a37);
+  a29=(a29*a39);
+  a22=(a22-a29);
+  a32=(a32*a51);
+  a19=(a19*a42);
+  a32=(a32-a19);
+  a33=(a33*a01);
+  a32=(a32+a33);
+  a34=(a34*a06);
+  a32=(a32+a34);
+  a38=(a38*a39);
+  a32=(a32-a38);
+  a32=(a32/a31);
+  a21=(a21*a32);
+  a22=(a22-a21);
+  a22=(a22/a20);
+  if (res[0]!=0) res[0][3]=a22;
+  if (res[0]!=0) res[0][4]=a39;
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  if (res[0]!=0) res[0][6]=a44;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f136(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_rhs_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_rhs_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_rhs_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_rhs_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_rhs_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_rhs_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_pos_rhs_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_rhs_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_rhs_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_pos_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53;
+  a00=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=arg[1]? arg[1][3] : 0;
+  a03=(a01*a02);
+  a04=1.;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04+a05);
+  a07=(a03/a06);
+  a08=arg[0]? arg[0][2] : 0;
+  a09=cos(a08);
+  a10=(a07*a09);
+  a11=(a02*a05);
+  a12=(a11/a06);
+  a13=(a12*a09);
+  a10=(a10+a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a03*a13);
+  a14=(a14*a05);
+  a15=(a14/a06);
+  a16=arg[1]? arg[1][5] : 0;
+  a17=arg[0]? arg[0][6] : 0;
+  a18=sin(a17);
+  a19=(a16*a18);
+  a20=(a08+a19);
+  a21=cos(a20);
+  a22=(a15*a21);
+  a10=(a10-a22);
+  a22=2.;
+  a23=casadi_sq(a10);
+  a23=(a22+a23);
+  a23=sqrt(a23);
+  a24=(a10/a23);
+  a25=arg[1]? arg[1][6] : 0;
+  a26=(a25/a06);
+  a27=arg[1]? arg[1][7] : 0;
+  a28=(a27/a06);
+  a26=(a26+a28);
+  a28=casadi_sq(a01);
+  a29=casadi_sq(a02);
+  a30=(a28*a29);
+  a31=(a30/a06);
+  a26=(a26+a31);
+  a31=(a29*a05);
+  a31=(a31/a06);
+  a26=(a26+a31);
+  a25=(a05*a25);
+  a25=(a25/a06);
+  a26=(a26+a25);
+  a25=(a05*a27);
+  a25=(a25/a06);
+  a26=(a26+a25);
+  a25=casadi_sq(a13);
+  a30=(a30*a25);
+  a30=(a30*a05);
+  a30=(a30/a06);
+  a26=(a26+a30);
+  a30=-2.;
+  a31=(a30*a01);
+  a31=(a31*a29);
+  a31=(a31*a13);
+  a31=(a31*a05);
+  a31=(a31/a06);
+  a32=cos(a19);
+  a31=(a31*a32);
+  a26=(a26+a31);
+  a31=(a26*a24);
+  a31=(a24+a31);
+  a33=(a31/a23);
+  a10=(a10-a33);
+  a34=(1./a23);
+  a34=casadi_sq(a34);
+  a35=casadi_sq(a34);
+  a36=(a04-a34);
+  a37=casadi_sq(a36);
+  a35=(a35+a37);
+  a37=arg[1]? arg[1][8] : 0;
+  a38=casadi_sq(a37);
+  a35=(a35+a38);
+  a38=(a24/a23);
+  a39=casadi_sq(a38);
+  a35=(a35+a39);
+  a35=sqrt(a35);
+  a34=(a34/a35);
+  a39=(a33*a34);
+  a36=(a36/a35);
+  a40=(a10*a36);
+  a39=(a39+a40);
+  a08=sin(a08);
+  a07=(a07*a08);
+  a12=(a12*a08);
+  a07=(a07+a12);
+  a20=sin(a20);
+  a15=(a15*a20);
+  a07=(a07-a15);
+  a15=(a37/a35);
+  a12=(a07*a15);
+  a39=(a39-a12);
+  a12=(a31*a24);
+  a26=(a26-a12);
+  a38=(a38/a35);
+  a12=(a26*a38);
+  a39=(a39-a12);
+  a12=(a39*a36);
+  a10=(a10-a12);
+  a12=(a39*a34);
+  a12=(a12-a33);
+  a33=(a07*a24);
+  a40=(a33/a23);
+  a41=(a40*a34);
+  a42=(a40*a36);
+  a41=(a41-a42);
+  a41=(a41-a15);
+  a42=(a33*a24);
+  a42=(a07-a42);
+  a43=(a42*a38);
+  a41=(a41-a43);
+  a34=(a41*a34);
+  a34=(a34-a40);
+  a43=casadi_sq(a34);
+  a44=(a41*a36);
+  a40=(a40+a44);
+  a44=casadi_sq(a40);
+  a43=(a43+a44);
+  a44=(a41*a15);
+  a44=(a04+a44);
+  a45=casadi_sq(a44);
+  a43=(a43+a45);
+  a45=(a41*a38);
+  a42=(a42+a45);
+  a45=casadi_sq(a42);
+  a43=(a43+a45);
+  a43=sqrt(a43);
+  a34=(a34/a43);
+  a45=(a12*a34);
+  a40=(a40/a43);
+  a46=(a10*a40);
+  a45=(a45-a46);
+  a46=(a39*a15);
+  a07=(a07+a46);
+  a44=(a44/a43);
+  a46=(a07*a44);
+  a45=(a45+a46);
+  a46=(a39*a38);
+  a26=(a26+a46);
+  a42=(a42/a43);
+  a46=(a26*a42);
+  a45=(a45+a46);
+  a46=(a45*a40);
+  a10=(a10+a46);
+  a34=(a45*a34);
+  a12=(a12-a34);
+  a12=casadi_sq(a12);
+  a34=casadi_sq(a10);
+  a12=(a12+a34);
+  a34=(a45*a44);
+  a07=(a07-a34);
+  a34=casadi_sq(a07);
+  a12=(a12+a34);
+  a34=(a45*a42);
+  a26=(a26-a34);
+  a34=casadi_sq(a26);
+  a12=(a12+a34);
+  a12=sqrt(a12);
+  a10=(a10/a12);
+  a34=casadi_sq(a00);
+  a14=(a14*a34);
+  a14=(a14/a06);
+  a46=(a14*a20);
+  a03=(a03*a34);
+  a03=(a03/a06);
+  a47=(a03*a08);
+  a11=(a11*a34);
+  a11=(a11/a06);
+  a34=(a11*a08);
+  a47=(a47+a34);
+  a46=(a46-a47);
+  a47=(a16*a01);
+  a34=(a47*a02);
+  a34=(a34*a13);
+  a34=(a34*a05);
+  a34=(a34/a06);
+  a34=(a34*a18);
+  a48=(a34*a21);
+  a46=(a46+a48);
+  a48=casadi_sq(a16);
+  a48=(a48*a01);
+  a49=(a48*a02);
+  a49=(a49*a13);
+  a49=(a49*a05);
+  a49=(a49/a06);
+  a50=(a49*a20);
+  a17=cos(a17);
+  a51=casadi_sq(a17);
+  a50=(a50*a51);
+  a46=(a46+a50);
+  a22=(a22*a16);
+  a22=(a22*a01);
+  a50=(a22*a02);
+  a50=(a50*a13);
+  a50=(a50*a05);
+  a50=(a50*a00);
+  a50=(a50/a06);
+  a50=(a50*a20);
+  a50=(a50*a17);
+  a46=(a46+a50);
+  a10=(a10*a46);
+  a07=(a07/a12);
+  a50=arg[1]? arg[1][4] : 0;
+  a52=(a50/a06);
+  a53=(a50*a05);
+  a53=(a53/a06);
+  a52=(a52+a53);
+  a03=(a03*a09);
+  a52=(a52+a03);
+  a11=(a11*a09);
+  a52=(a52+a11);
+  a14=(a14*a21);
+  a52=(a52-a14);
+  a34=(a34*a20);
+  a52=(a52+a34);
+  a49=(a49*a51);
+  a49=(a49*a21);
+  a52=(a52-a49);
+  a30=(a30*a16);
+  a30=(a30*a01);
+  a30=(a30*a02);
+  a30=(a30*a13);
+  a30=(a30*a05);
+  a30=(a30*a00);
+  a30=(a30/a06);
+  a30=(a30*a17);
+  a30=(a30*a21);
+  a52=(a52+a30);
+  a07=(a07*a52);
+  a10=(a10+a07);
+  a26=(a26/a12);
+  a01=(a50*a01);
+  a01=(a01*a02);
+  a07=(a01/a06);
+  a07=(a07*a08);
+  a30=(a16*a27);
+  a30=(a30/a06);
+  a30=(a30*a18);
+  a21=(a16*a05);
+  a21=(a21*a27);
+  a21=(a21/a06);
+  a21=(a21*a18);
+  a30=(a30+a21);
+  a07=(a07-a30);
+  a50=(a50*a02);
+  a50=(a50*a05);
+  a50=(a50/a06);
+  a50=(a50*a08);
+  a07=(a07+a50);
+  a16=(a16*a28);
+  a16=(a16*a29);
+  a16=(a16*a25);
+  a16=(a16*a05);
+  a16=(a16/a06);
+  a16=(a16*a18);
+  a07=(a07-a16);
+  a01=(a01*a13);
+  a01=(a01*a05);
+  a01=(a01/a06);
+  a01=(a01*a20);
+  a07=(a07-a01);
+  a47=(a47*a29);
+  a47=(a47*a13);
+  a47=(a47*a05);
+  a47=(a47/a06);
+  a47=(a47*a18);
+  a47=(a47*a32);
+  a07=(a07+a47);
+  a48=(a48*a29);
+  a48=(a48*a13);
+  a48=(a48*a05);
+  a48=(a48/a06);
+  a19=sin(a19);
+  a48=(a48*a19);
+  a48=(a48*a51);
+  a07=(a07+a48);
+  a22=(a22*a29);
+  a22=(a22*a13);
+  a22=(a22*a05);
+  a22=(a22*a00);
+  a22=(a22/a06);
+  a22=(a22*a19);
+  a22=(a22*a17);
+  a07=(a07+a22);
+  a26=(a26*a07);
+  a10=(a10+a26);
+  a10=(a10/a12);
+  a31=(a31*a10);
+  a12=(a46/a23);
+  a24=(a24*a07);
+  a12=(a12+a24);
+  a31=(a31-a12);
+  a40=(a40*a46);
+  a44=(a44*a52);
+  a40=(a40-a44);
+  a42=(a42*a07);
+  a40=(a40-a42);
+  a45=(a45*a10);
+  a40=(a40+a45);
+  a40=(a40/a43);
+  a33=(a33*a40);
+  a31=(a31-a33);
+  a15=(a15*a52);
+  a36=(a36*a46);
+  a15=(a15-a36);
+  a38=(a38*a07);
+  a15=(a15+a38);
+  a39=(a39*a10);
+  a15=(a15+a39);
+  a41=(a41*a40);
+  a15=(a15-a41);
+  a15=(a15/a35);
+  a35=(a15/a23);
+  a31=(a31-a35);
+  a31=(a31/a23);
+  if (res[0]!=0) res[0][3]=a31;
+  if (res[0]!=0) res[0][4]=a40;
+  a10=(-a10);
+  if (res[0]!=0) res[0][5]=a10;
+  if (res[0]!=0) res[0][6]=a04;
+  if (res[1]!=0) res[1][0]=a15;
+  a37=(a37*a15);
+  a37=(-a37);
+  if (res[1]!=0) res[1][1]=a37;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f137(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_rhs_nd_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_rhs_nd_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_rhs_nd_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_rhs_nd_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_rhs_nd_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_rhs_nd_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_pos_rhs_nd_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_rhs_nd_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "xhat";
+    case 1: return "groups";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_rhs_nd_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xhat_dot";
+    case 1: return "lambda_hat";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_nd_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_nd_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_slip_pos_state_scale:(p[12])->(scale[7]) */
+static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0]? arg[0][7] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  a1=1.;
+  if (res[0]!=0) res[0][2]=a1;
+  a2=arg[0]? arg[0][9] : 0;
+  a0=(a0*a2);
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a2;
+  if (res[0]!=0) res[0][6]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f138(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_state_scale_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_state_scale_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_state_scale_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_stance_slip_pos_state_scale_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_state_scale_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_stance_slip_pos_state_scale_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_stance_slip_pos_state_scale_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_state_scale_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_state_scale_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "scale";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_state_scale_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_state_scale_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_stance_state_scale:(p[12])->(scale[7]) */
+static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7465,7 +28641,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f46(arg, res, iw, w, mem);
+  return casadi_f139(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale_alloc_mem(void) {

@@ -7,7 +7,7 @@
 #ifndef DSAC_MODEL_H
 #define DSAC_MODEL_H
 
-#define DSAC_N_PARAMS 11
+#define DSAC_N_PARAMS 12
 #define DSAC_P_m1 0 /* kg: leg mass */
 #define DSAC_P_m2 1 /* kg: body mass */
 #define DSAC_P_l1 2 /* m: leg length */
@@ -19,6 +19,7 @@
 #define DSAC_P_g 8 /* m/s^2: gravitational acceleration (air table, a tenth of g) */
 #define DSAC_P_omega 9 /* rad/s: motor sinusoid frequency */
 #define DSAC_P_A 10 /* rad: motor sinusoid amplitude */
+#define DSAC_P_mu_wall 11 /* 1: tip-wall Coulomb friction coefficient (inf: no-slip pin) */
 
 static const double dsac_default_params[DSAC_N_PARAMS] = {
     0.3, /* m1 */
@@ -31,7 +32,8 @@ static const double dsac_default_params[DSAC_N_PARAMS] = {
     0.045, /* d_wall */
     0.9807, /* g */
     15.0, /* omega */
-    0.8 /* A */
+    0.8, /* A */
+    inf /* mu_wall */
 };
 
 #define DSAC_FLIGHT_NX 7
@@ -51,5 +53,23 @@ static const double dsac_default_params[DSAC_N_PARAMS] = {
 #define DSAC_STANCE_X_y_dot 4
 #define DSAC_STANCE_X_theta_dot 5
 #define DSAC_STANCE_X_tau 6
+
+#define DSAC_STANCE_SLIP_POS_NX 7
+#define DSAC_STANCE_SLIP_POS_X_x 0
+#define DSAC_STANCE_SLIP_POS_X_y 1
+#define DSAC_STANCE_SLIP_POS_X_theta 2
+#define DSAC_STANCE_SLIP_POS_X_x_dot 3
+#define DSAC_STANCE_SLIP_POS_X_y_dot 4
+#define DSAC_STANCE_SLIP_POS_X_theta_dot 5
+#define DSAC_STANCE_SLIP_POS_X_tau 6
+
+#define DSAC_STANCE_SLIP_NEG_NX 7
+#define DSAC_STANCE_SLIP_NEG_X_x 0
+#define DSAC_STANCE_SLIP_NEG_X_y 1
+#define DSAC_STANCE_SLIP_NEG_X_theta 2
+#define DSAC_STANCE_SLIP_NEG_X_x_dot 3
+#define DSAC_STANCE_SLIP_NEG_X_y_dot 4
+#define DSAC_STANCE_SLIP_NEG_X_theta_dot 5
+#define DSAC_STANCE_SLIP_NEG_X_tau 6
 
 #endif

@@ -35,7 +35,8 @@ OUTCOME_TEXT = {
     "fell": "the body reaches the ground",
     "integration_failed": "the integration failed (non-finite state)",
 }
-MAX_STEPS_PER_PHASE = 100_000   # Runge-Kutta steps one phase may take before step_limit_reached
+MAX_STEPS_PER_PHASE = 100_000
+GRAZE_FLOOR = 1e-9     # hybrid.Simulator._graze_crossing: relative size of a real excursion past zero   # Runge-Kutta steps one phase may take before step_limit_reached
 
 # outcomes the simulator itself gives (not a guard of the model): name -> meaning
 SIMULATOR_OUTCOMES = {
@@ -232,7 +233,7 @@ class Simulator:
                         continue
                     s = graze_suspect(dirs[i], h, gprev[i], gk[i], rprev[i], rk[i])
                     if s is not None:
-                        found = self._graze_crossing(flow, i, x, p, a, b, a + s, gprev[i], rprev[i], dirs[i])
+                        found = self._graze_crossing(flow, i, x, p, a, b, a + s, gprev[i], rprev[i], dirs[i], gk[i])
                         if found is not None:
                             grazes[i] = found
                             cands.append(i)
@@ -277,20 +278,24 @@ class Simulator:
             return name, t0 + t + d, xe, (samples_t, samples_x)
         return self.phases[phase].get("timeout_outcome") or f"no_event_in_{phase}", t0 + t, x, (samples_t, samples_x)
 
-    def _graze_crossing(self, flow, i, xc, p, a, b, s0, g_a, r_a, direction):
+    def _graze_crossing(self, flow, i, xc, p, a, b, s0, g_a, r_a, direction, g_b=0.0):
         """(duration of the extremum, guard value there) when guard i, on its pre-crossing side
         at both ends of the step [a, b] of the flow from xc, crosses zero before its extremum in
         the step; None when the true guard stays on its side. The extremum (dg/dt = 0) is found
         by a safeguarded secant on the rate, bracketed by the step's ends, starting at s0."""
         event = flow.event_functions[i]
         side = -float(np.sign(direction)) if direction else float(np.sign(g_a))
+        # an excursion past zero below GRAZE_FLOOR of the step's end values is rounding: a guard
+        # that starts on its surface (the tip at the take-off wall at release, its normal velocity
+        # and acceleration zero to rounding) is not a crossing until it goes measurably beyond
+        floor = GRAZE_FLOOR * max(abs(g_a), abs(g_b))
         lo, hi, r_lo = a, b, r_a
         d = min(max(s0, a), b)
         g = None
         for _ in range(40):
             _xe, gv, dg = event(xc, p, d)
             g, dg = float(gv), float(dg)
-            if side * g <= 0.0:
+            if side * g <= -floor:
                 break                    # crossed: the extremum is beyond, the crossing before d
             if dg == 0.0 or hi - lo <= 1e-14 * max(1.0, abs(b)):
                 break
@@ -299,7 +304,7 @@ class Simulator:
             else:
                 hi = d
             d = 0.5 * (lo + hi)
-        if g is None or side * g > 0.0:
+        if g is None or side * g > -floor:
             return None
         return d, g
 

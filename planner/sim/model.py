@@ -30,8 +30,9 @@ def available_models():
 _ANGLE_RE = re.compile(r"^\s*([-+0-9.eE]+)\s*deg\s*$")
 
 
-def parse_value(name: str, text) -> float:
-    """'0.3' -> 0.3, '30deg' -> 0.5236 (radians); NaN and inf are rejected."""
+def parse_value(name: str, text, allow_inf: bool = False) -> float:
+    """'0.3' -> 0.3, '30deg' -> 0.5236 (radians); NaN and inf are rejected (+inf allowed with
+    allow_inf: a parameter whose range includes it, e.g. a friction coefficient "[0, inf]")."""
     if isinstance(text, (int, float)) and not isinstance(text, bool):
         v = float(text)
     else:
@@ -40,7 +41,7 @@ def parse_value(name: str, text) -> float:
             v = math.radians(float(m.group(1))) if m else float(str(text).strip())
         except ValueError:
             raise ModelError(f"--set {name}: '{text}' is not a number (SI units; angles also as 30deg)") from None
-    if not math.isfinite(v):
+    if not math.isfinite(v) and not (allow_inf and v == math.inf):
         raise ModelError(f"--set {name}: value must be finite, got {text}")
     return v
 
@@ -48,6 +49,8 @@ def parse_value(name: str, text) -> float:
 def in_range(value: float, rng: dict) -> bool:
     """Whether value lies in a model.json parameter range ({low, high, low_closed, high_closed})."""
     lo, hi = rng.get("low"), rng.get("high")
+    if value == math.inf and not rng.get("infinite"):
+        return False
     if lo is not None and (value < lo or (value == lo and not rng.get("low_closed"))):
         return False
     if hi is not None and (value > hi or (value == hi and not rng.get("high_closed"))):
@@ -96,21 +99,28 @@ class Model:
         for name in settings:
             if name not in self.param_names and name not in self.group_names:
                 raise ModelError(f"unknown parameter '{name}' for model {self.name} (valid: {', '.join(valid)})")
+        infinite = self.infinite_params()
         for name, val in settings.items():
             if name in self.param_names:
-                p[self.param_index(name)] = parse_value(name, val)
+                p[self.param_index(name)] = parse_value(name, val, allow_inf=name in infinite)
         group_set = {n: v for n, v in settings.items() if n in self.group_names and n not in self.param_names}
         if group_set:
             g = self.groups(p)
             for name, val in group_set.items():
-                g[self.group_names.index(name)] = parse_value(name, val)
+                g[self.group_names.index(name)] = parse_value(name, val, allow_inf=name in infinite)
             p = np.asarray(self.functions["groups_to_params"](g, p)).ravel()
-        if not np.all(np.isfinite(p)):
+        if not all(math.isfinite(v) or (v == math.inf and n in infinite) for n, v in zip(self.param_names, p)):
             bad = [n for n, v in zip(self.param_names, p) if not math.isfinite(v)]
             raise ModelError(f"parameters {', '.join(bad)} of model {self.name} are not finite")
         self.check_ranges(p, via={pname: g for g in group_set for pname in
                                   [gd["solves"] for gd in self.desc["groups"] if gd["name"] == g]})
         return p
+
+    def infinite_params(self):
+        """Names of the parameters (and of the groups equal to them) whose range admits +inf."""
+        names = {pd["name"] for pd in self.desc["parameters"] if (pd.get("range") or {}).get("infinite")}
+        return names | {gd["name"] for gd in self.desc["groups"] if gd.get("solves") in names
+                        and gd.get("expr") == gd.get("solves")}
 
     def check_ranges(self, p, via=None):
         """Refuse a parameter vector outside the spec's admissible ranges (one line naming
