@@ -100,12 +100,15 @@ def _reference_events(model, section, desc, G, sched, p_cur, x, phase, stop, clo
     t, count, first = 0.0, 0, True
     for _ in range(max_events):
         hit = None
-        guards = [g for g, gd in G.items() if gd["phase"] == phase and not (gd["next"] == gd["phase"] and g != stop)]
+        guards = [g for g, gd in G.items()
+                  if gd["phase"] == phase and not (gd["next"] == gd["phase"] and model.family(g) != stop)]
         if strict_entry:
             for g in guards:
                 ae = G[g].get("at_entry")
-                if ae and G[g]["direction"] * float(model.f(f"guard_{g}")(x, p_cur)) >= 0:
+                if ae and ae != "fire" and G[g]["direction"] * float(model.f(f"guard_{g}")(x, p_cur)) >= 0:
                     return None, ae, names
+        # a mode switch at the phase's first instant (modelgen.friction), as the simulators do
+        hit = next((g for g in guards if model.fires_at_entry(g, x, p_cur)), None)
         rhs = model.f(f"{phase}_rhs")
         n = len(x)
 
@@ -117,10 +120,12 @@ def _reference_events(model, section, desc, G, sched, p_cur, x, phase, stop, clo
         tmax = model.functions.get(f"{phase}_max_duration")
         T = float(tmax(p_cur)) if tmax is not None else 200.0 * scale_t
         t_start = t
-        if first and stop in guards:
+        if hit is not None:
+            guards = []
+        elif first and any(model.family(g) == stop for g in guards):
             # the start lies on the stop guard: leave its surface before arming it
             delta = 1e-6 * scale_t
-            others = [g for g in guards if g != stop]
+            others = [g for g in guards if model.family(g) != stop]
             hit, t, x = _segment(model, f, others, x, p_cur, t, t + delta, rtol, atol, delta)
             if hit is not None:
                 guards = []   # an event in the first microsecond: handled below
@@ -139,7 +144,7 @@ def _reference_events(model, section, desc, G, sched, p_cur, x, phase, stop, clo
         if ci is not None and clock:
             xp[ci] = np.mod(xp[ci], clock["period"])
         x, phase = xp, nxt
-        if hit == stop:
+        if model.family(hit) == stop:
             if points is not None:
                 points.append(section.wrap(_vec(section.from_state(x, p_cur))))
             count += 1
@@ -155,14 +160,23 @@ def _segment(model, f, guards, x, p, t0, t1, rtol, atol, delta=None):
     from it with that guard left out for `delta`, so that it must come back to zero to fire."""
     delta = delta if delta is not None else 1e-9 * max(t1 - t0, 1e-300)
     while True:
-        hit, t, xe = _segment_once(model, f, guards, x, p, t0, t1, rtol, atol)
-        en = model.functions.get(f"guard_{hit}_enabled") if hit is not None else None
-        if en is None or np.all(_vec(en(xe, p)) > 0):
-            return hit, t, xe
+        hits, t, xe = _segment_once(model, f, guards, x, p, t0, t1, rtol, atol)
+        if not hits:
+            return None, t, xe
+        # guards crossing at the same instant (one surface, different enabling conditions: the
+        # slip stops and sticks, reverses or is inconsistent): the first that is enabled there
+        hit, t, xe = hits[0]
+        for g, tg, xg in hits:
+            if tg - t > 1e-12 * max(1.0, abs(t)):
+                break
+            en = model.functions.get(f"guard_{g}_enabled")
+            if en is None or np.all(_vec(en(xg, p)) > 0):
+                return g, tg, xg
         t_on = min(t + delta, t1)
         if not t_on > t:
             return None, t, xe
-        hit, t, xe = _segment(model, f, [g for g in guards if g != hit], xe, p, t, t_on, rtol, atol, delta)
+        passed = {g for g, tg, _x in hits if tg - t <= 1e-12 * max(1.0, abs(t))}
+        hit, t, xe = _segment(model, f, [g for g in guards if g not in passed], xe, p, t, t_on, rtol, atol, delta)
         if hit is not None or t >= t1:
             return hit, t, xe
         x, t0 = xe, t
@@ -181,13 +195,21 @@ def _segment_once(model, f, guards, x, p, t0, t1, rtol, atol):
     sol = solve_ivp(f, (t0, t1), x, method="DOP853", rtol=rtol, atol=atol, events=evs or None)
     if sol.status < 0:
         raise NoOrbit(f"the reference integration failed: {sol.message}")
-    best = None
-    for g, te, ye in zip(guards, sol.t_events or [], sol.y_events or []):
-        if len(te) and (best is None or te[0] < best[1]):
-            best = (g, te[0], ye[0])
-    if best is None:
-        return None, float(sol.t[-1]), sol.y[:, -1]
-    return best[0], float(best[1]), np.asarray(best[2], dtype=float)
+    hits = sorted(((g, float(te[0]), np.asarray(ye[0], dtype=float))
+                   for g, te, ye in zip(guards, sol.t_events or [], sol.y_events or []) if len(te)),
+                  key=lambda h: h[1])
+    if not hits:
+        return [], float(sol.t[-1]), sol.y[:, -1]
+    # a terminal event ends the integration before scipy records the others of its instant: the
+    # guards on the same surface (equal values there) cross with it
+    g0, t0_hit, x0_hit = hits[0]
+    v0 = float(model.f(f"guard_{g0}")(x0_hit, p))
+    for g in guards:
+        if g != g0 and all(h[0] != g for h in hits) and \
+                model.desc["guards"][g]["direction"] == model.desc["guards"][g0]["direction"] and \
+                abs(float(model.f(f"guard_{g}")(x0_hit, p)) - v0) <= 1e-12 * (1.0 + abs(v0)):
+            hits.insert(1, (g, t0_hit, x0_hit))
+    return hits, hits[0][1], hits[0][2]
 
 
 def _relative_error(section, a, b, rtol, atol):
