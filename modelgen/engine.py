@@ -206,7 +206,8 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
                       "local": local, "direction": int(gd["direction"]),
                       "next": -1 if gd["next"] is None else phases.index(gd["next"]),
                       "outcome": -1 if gd["outcome"] is None else oc(gd["outcome"]),
-                      "at_entry": -1 if not gd.get("at_entry") else -2 if gd["at_entry"] == "fire" else oc(gd["at_entry"]),
+                      "at_entry": -1 if not gd.get("at_entry") else -2 if gd["at_entry"] == "fire" else -3 if gd["at_entry"] == "leave_first" \
+                          else oc(gd["at_entry"]),
                       "family": guards.index(gd.get("family") or g),
                       "section_only": gd["next"] is not None and gd["next"] == gd["phase"],
                       "has_reset": gd["outcome"] is None})
@@ -232,6 +233,7 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
         "np": len(desc["parameters"]), "params": [p["name"] for p in desc["parameters"]],
         "defaults": [repr(float(p["default"])) if math.isfinite(float(p["default"])) else "INFINITY"   # C99 math.h
                      for p in desc["parameters"]],
+        "inf_ok": [bool((p.get("range") or {}).get("infinite")) for p in desc["parameters"]],
         "phases": ph_ctx, "guards": g_ctx, "sections": s_ctx,
         "has_enabled": any(p["has_enabled"] for p in ph_ctx),
         "has_fire": any(gd.get("at_entry") == "fire" for gd in desc["guards"].values()),

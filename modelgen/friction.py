@@ -31,10 +31,16 @@ import sympy as sp
 from .spec import Guard, Phase, Reset, SpecError
 
 SIDES = {1: "pos", -1: "neg"}
+# at_entry of the slip-stop guards: a slip entered from stick starts at v_t = 0 (to rounding), so
+# they arm only once v_t has left zero on the sliding side
+LEAVE_FIRST = "leave_first"
 OUTCOMES = {
     "no_consistent_contact_mode": "no contact mode is consistent when the slip stops (Painleve: the "
                                   "sticking force lies outside the cone on the sliding side, or pulls)",
     "impact_impulse_pulls": "the sticking impulse of an impact would pull the robot into the wall",
+    "painleve_paradox": "the contact force reaches the friction cone where the slip mode's normal compliance "
+                        "n^T A M^-1 A^T (n - s mu t) is not positive (Painleve: the rigid Coulomb model has no "
+                        "unique continuation)",
 }
 
 
@@ -50,7 +56,7 @@ def contact_symbols(c):
     """The symbols a frictional contact's derived guards use (bound by modelgen.functions)."""
     return {"lambda_n": S(f"lambda_{c}_n"), "lambda_t": S(f"lambda_{c}_t"),
             "stick_n": S(f"lambda_{c}_stick_n"), "stick_t": S(f"lambda_{c}_stick_t"),
-            "v_t": S(f"v_{c}_t")}
+            "v_t": S(f"v_{c}_t"), "W_pos": S(f"delassus_{c}_pos"), "W_neg": S(f"delassus_{c}_neg"), "rev_n": S(f"lambda_{c}_reverse_n"), "rev_a_t": S(f"a_{c}_reverse_t")}
 
 
 def impulse_symbols(reset):
@@ -88,7 +94,10 @@ def expand_friction(spec):
             new_guards[f"{name}_begins"] = Guard(
                 f"{name}_begins", ph, s * k["lambda_t"] * inv_mu + k["lambda_n"], 1, name, "identity", None,
                 f"the sticking force of {c} reaches the friction cone's edge: slip along {'+' if s > 0 else '-'}t",
-                "fire", [inv_mu])
+                "fire", [inv_mu, k["W_" + SIDES[s]]])
+            new_guards[f"{name}_painleve"] = Guard(
+                f"{name}_painleve", ph, s * k["lambda_t"] * inv_mu + k["lambda_n"], 1, None, None, "painleve_paradox",
+                OUTCOMES["painleve_paradox"], "fire", [inv_mu, -k["W_" + SIDES[s]]])
         for s in (1, -1):
             name = slip_phase_name(ph, s)
             # the spec's guards of the stick phase act in the slip modes as well (release, sections)
@@ -110,18 +119,20 @@ def expand_friction(spec):
                 new_guards[g2.name] = g2
             # the slip stops (v_t back to zero): stick, reverse, or no consistent mode
             inside = [-k["stick_n"] - k["stick_t"] * inv_mu, -k["stick_n"] + k["stick_t"] * inv_mu]
-            reverse = -s * k["stick_t"] * inv_mu + k["stick_n"]
+            # the reversed slip is consistent when its own normal force pushes and it accelerates
+            # the tip the other way (Pfeiffer-Glocker: checked in that mode, not inferred from stick)
+            reverse = [-k["rev_n"], -s * k["rev_a_t"]]
             new_guards[f"{name}_sticks"] = Guard(
                 f"{name}_sticks", name, k["v_t"], -s, ph, "identity", None,
-                f"the slip of {c} stops and the sticking force lies inside the cone", None, inside)
+                f"the slip of {c} stops and the sticking force lies inside the cone", LEAVE_FIRST, inside)
             new_guards[f"{name}_reverses"] = Guard(
                 f"{name}_reverses", name, k["v_t"], -s, slip_phase_name(ph, -s), "identity", None,
                 f"the slip of {c} stops and the sticking force lies beyond the cone: the slip reverses",
-                None, [reverse])
+                LEAVE_FIRST, reverse)
             new_guards[f"{name}_stops_inconsistently"] = Guard(
                 f"{name}_stops_inconsistently", name, k["v_t"], -s, None, None, "no_consistent_contact_mode",
-                OUTCOMES["no_consistent_contact_mode"], None,
-                [-sp.Min(*inside), -reverse])
+                OUTCOMES["no_consistent_contact_mode"], LEAVE_FIRST,
+                [-sp.Min(*inside), -sp.Min(*reverse)])
     # impacts into a frictional stick phase: stick, or slide on the cone's edge
     for gname, gd in list(spec.guards.items()):
         c = stick_phases.get(gd.next)

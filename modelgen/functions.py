@@ -101,6 +101,15 @@ class Builder:
             if k.friction is not None and k.vel is not None:
                 v = cm(k.vel)
                 conv.env[S(f"v_{k.name}_t")] = -ny * v[0] + nx * v[1]
+        for nm, A, _b, (nx, ny), s, mu in rows:
+            k = next(kk for kk in ph.contacts if kk.name == nm)
+            if s == 0 and k.friction is not None:
+                # the normal compliance of each slip mode here: slip is well posed only where it is > 0
+                mu = c(k.friction)
+                nv, tv = ca.vertcat(nx, ny), ca.vertcat(-ny, nx)
+                MiAt = ca.solve(M, A.T)
+                for side, sname in ((1, "pos"), (-1, "neg")):
+                    conv.env[S(f"delassus_{nm}_{sname}")] = ca.mtimes([nv.T, A, MiAt, nv - side * mu * tv])
         if any(k.sliding for k in ph.contacts):
             # the forces the contacts would need to stick here (modelgen.friction's slip -> stick test)
             stick = [(nm, A, b, nrm, 0, None) for nm, A, b, nrm, _s, _mu in rows]
@@ -109,6 +118,15 @@ class Builder:
                 lx, ly = lam_stick[nm][0], lam_stick[nm][1]
                 conv.env[S(f"lambda_{nm}_stick_n")] = nx * lx + ny * ly
                 conv.env[S(f"lambda_{nm}_stick_t")] = -ny * lx + nx * ly
+            # ... and the normal force and tangential acceleration of the reversed slip
+            rev = [(nm, A, b, nrm, -s, mu) for nm, A, b, nrm, s, mu in rows]
+            qdd_rev, lam_rev = constrained_accelerations(M, h, rev)
+            for nm, A, b, (nx, ny), s_rev, _mu in rev:
+                if s_rev == 0:
+                    continue
+                acc = ca.mtimes(A, qdd_rev) + b
+                conv.env[S(f"lambda_{nm}_reverse_n")] = nx * lam_rev[nm][0] + ny * lam_rev[nm][1]
+                conv.env[S(f"a_{nm}_reverse_t")] = -ny * acc[0] + nx * acc[1]
         for rm in self.resets.values():
             if rm.source != ph.name or rm.stick_impulse is None:
                 continue

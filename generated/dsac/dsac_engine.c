@@ -261,23 +261,23 @@ static const phase_info PHASES[DSAC_N_PHASES] = {
       FULL_ONLY(dsac_e_flight_mass), dsac_e_flight_pre,
       { 0, 1, 2, 3, 4 },
       dsac_e_flight_enabled },
-    { 7, 8, 4, 1, 6, 2, 2, 3,
+    { 7, 8, 6, 1, 6, 2, 2, 3,
       dsac_e_stance_f, dsac_e_stance_fg, FULL_ONLY(dsac_e_stance_jac), dsac_e_stance_guards,
       FULL_ONLY(dsac_e_stance_times), FULL_ONLY(dsac_e_stance_contact),
       FULL_ONLY(dsac_e_stance_mass), dsac_e_stance_pre,
-      { 5, 8, 11, 15 },
+      { 5, 8, 11, 12, 16, 17 },
       dsac_e_stance_enabled },
     { 7, 8, 5, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_pos_f, dsac_e_stance_slip_pos_fg, FULL_ONLY(dsac_e_stance_slip_pos_jac), dsac_e_stance_slip_pos_guards,
       FULL_ONLY(dsac_e_stance_slip_pos_times), FULL_ONLY(dsac_e_stance_slip_pos_contact),
       FULL_ONLY(dsac_e_stance_slip_pos_mass), dsac_e_stance_slip_pos_pre,
-      { 7, 10, 16, 17, 18 },
+      { 7, 10, 18, 19, 20 },
       dsac_e_stance_slip_pos_enabled },
     { 7, 8, 5, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_neg_f, dsac_e_stance_slip_neg_fg, FULL_ONLY(dsac_e_stance_slip_neg_jac), dsac_e_stance_slip_neg_guards,
       FULL_ONLY(dsac_e_stance_slip_neg_times), FULL_ONLY(dsac_e_stance_slip_neg_contact),
       FULL_ONLY(dsac_e_stance_slip_neg_mass), dsac_e_stance_slip_neg_pre,
-      { 6, 9, 12, 13, 14 },
+      { 6, 9, 13, 14, 15 },
       dsac_e_stance_slip_neg_enabled }
 };
 
@@ -290,6 +290,8 @@ typedef struct {
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
  * entered with its force outside the friction cone slides at once: modelgen.friction) */
 #define AT_ENTRY_FIRE (-2)
+/* ... and of one that, met on or past its surface, arms only once it has left it (a slip entered at v_t = 0) */
+#define AT_ENTRY_LEAVE_FIRST (-3)
 
 static const guard_info GUARDS[DSAC_N_GUARDS] = {
     { 0, 0, 1, -1, 3, -1, 0,
@@ -316,20 +318,24 @@ static const guard_info GUARDS[DSAC_N_GUARDS] = {
       FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 8 },  /* release_stance_slip_pos */
     { 1, 2, 1, 3, -1, -2, 0,
       FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 11 },  /* stance_slip_neg_begins */
-    { 3, 2, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 12 },  /* stance_slip_neg_reverses */
-    { 3, 3, 1, 1, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 13 },  /* stance_slip_neg_sticks */
-    { 3, 4, 1, -1, 6, -1, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 14 },  /* stance_slip_neg_stops_inconsistently */
-    { 1, 3, 1, 2, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 15 },  /* stance_slip_pos_begins */
-    { 2, 2, -1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 16 },  /* stance_slip_pos_reverses */
-    { 2, 3, -1, 1, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 17 },  /* stance_slip_pos_sticks */
-    { 2, 4, -1, -1, 6, -1, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 18 }  /* stance_slip_pos_stops_inconsistently */
+    { 1, 3, 1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 12 },  /* stance_slip_neg_painleve */
+    { 3, 2, 1, 2, -1, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 13 },  /* stance_slip_neg_reverses */
+    { 3, 3, 1, 1, -1, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 14 },  /* stance_slip_neg_sticks */
+    { 3, 4, 1, -1, 7, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 15 },  /* stance_slip_neg_stops_inconsistently */
+    { 1, 4, 1, 2, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 16 },  /* stance_slip_pos_begins */
+    { 1, 5, 1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 17 },  /* stance_slip_pos_painleve */
+    { 2, 2, -1, 3, -1, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 18 },  /* stance_slip_pos_reverses */
+    { 2, 3, -1, 1, -1, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 19 },  /* stance_slip_pos_sticks */
+    { 2, 4, -1, -1, 7, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 20 }  /* stance_slip_pos_stops_inconsistently */
 };
 
 #ifndef DSAC_RT_ONLY
@@ -352,6 +358,7 @@ const char* const dsac_outcome_names[DSAC_N_OUTCOMES] = {
     "fell_back_to_takeoff_wall",
     "impact_impulse_pulls",
     "zero_length_stance",
+    "painleve_paradox",
     "no_consistent_contact_mode",
     "left_friction_cone",
     "integration_failed",
@@ -410,10 +417,12 @@ const char* const dsac_guard_names[DSAC_N_GUARDS] = {
     "release_stance_slip_neg",
     "release_stance_slip_pos",
     "stance_slip_neg_begins",
+    "stance_slip_neg_painleve",
     "stance_slip_neg_reverses",
     "stance_slip_neg_sticks",
     "stance_slip_neg_stops_inconsistently",
     "stance_slip_pos_begins",
+    "stance_slip_pos_painleve",
     "stance_slip_pos_reverses",
     "stance_slip_pos_sticks",
     "stance_slip_pos_stops_inconsistently"
@@ -476,6 +485,19 @@ static int all_finite(const casadi_real* v, int n) {
     int i;
     for (i = 0; i < n; i++)
         if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+/* parameter rows: finite, or +inf where the spec's range admits it (a friction coefficient) */
+static int params_valid(const casadi_real* P, long n_rows) {
+    static const int inf_ok[DSAC_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1 };
+    long r;
+    int i;
+    for (r = 0; r < n_rows; r++)
+        for (i = 0; i < DSAC_NP; i++) {
+            casadi_real v = P[r * DSAC_NP + i];
+            if (!isfinite(v) && !(inf_ok[i] && v > 0)) return 0;
+        }
     return 1;
 }
 
@@ -686,7 +708,8 @@ static void entry_guards(dsac_workspace* ws, const phase_info* ph, const casadi_
     call1(ws, ph->guards, x, p, ws->g, NULL);
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
-        int lenient = !strict_entry && G->at_entry >= 0 && G->direction * ws->g[i] >= 0;
+        int lenient = (G->at_entry == AT_ENTRY_LEAVE_FIRST || (!strict_entry && G->at_entry >= 0))
+                      && G->direction * ws->g[i] >= 0;
         if (((disarm >= 0 && G->family == GUARDS[disarm].family) || lenient) && G->direction != 0) {
             casadi_real a = CLIMB_F(fabs)(ws->g[i]);
             ws->g[i] = G->direction * (a > TINY ? a : TINY);
@@ -1026,7 +1049,7 @@ static int simulate_impl(dsac_workspace* ws, const dsac_options* opt, int phase,
     if (phase < 0 || phase >= DSAC_N_PHASES || n_rows < 1 || stop_guard >= DSAC_N_GUARDS ||
         (var && (ns < 1 || ns > DSAC_NS_MAX)))
         return DSAC_INVALID_INPUT;
-    if (!all_finite(x0, PHASES[phase].nx) || !all_finite(P, n_rows * DSAC_NP) ||
+    if (!all_finite(x0, PHASES[phase].nx) || !params_valid(P, n_rows) ||
         (var && !all_finite(J0, PHASES[phase].nx * ns)))
         return DSAC_INVALID_INPUT;
     if (max_events <= 0) max_events = 20 * (stops > 1 ? stops : 1) + 20;
@@ -1149,8 +1172,8 @@ int dsac_map(dsac_workspace* ws, const dsac_options* opt, int section,
     sec = &SECTIONS[section];
     ns = sec->ns;
     for (i = 0; i < ns; i++) s_out[i] = (casadi_real)NAN;
-    if (leaps < 1 || n_rows < 1 || !all_finite(s, ns) || !all_finite(p_start, DSAC_NP) ||
-        !all_finite(P, n_rows * DSAC_NP))
+    if (leaps < 1 || n_rows < 1 || !all_finite(s, ns) || !params_valid(p_start, 1) ||
+        !params_valid(P, n_rows))
         return DSAC_INVALID_INPUT;
     call1(ws, sec->to, s, p_start, x0, J0);
     if (!all_finite(x0, PHASES[sec->phase].nx)) return DSAC_INVALID_INPUT;

@@ -140,6 +140,8 @@ extern "C" {
 #define casadi_f88 CASADI_PREFIX(f88)
 #define casadi_f89 CASADI_PREFIX(f89)
 #define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_f90 CASADI_PREFIX(f90)
+#define casadi_f91 CASADI_PREFIX(f91)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -156,6 +158,7 @@ extern "C" {
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s20 CASADI_PREFIX(s20)
 #define casadi_s21 CASADI_PREFIX(s21)
+#define casadi_s22 CASADI_PREFIX(s22)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
@@ -202,17 +205,18 @@ static const casadi_int casadi_s7[3] = {5, 1, 1};
 static const casadi_int casadi_s8[3] = {2, 1, 1};
 static const casadi_int casadi_s9[3] = {21, 1, 1};
 static const casadi_int casadi_s10[3] = {33, 1, 1};
-static const casadi_int casadi_s11[3] = {4, 1, 1};
+static const casadi_int casadi_s11[3] = {6, 1, 1};
 static const casadi_int casadi_s12[3] = {24, 1, 1};
 static const casadi_int casadi_s13[3] = {36, 1, 1};
 static const casadi_int casadi_s14[3] = {1, 7, 1};
 static const casadi_int casadi_s15[3] = {3, 1, 1};
 static const casadi_int casadi_s16[3] = {7, 3, 1};
 static const casadi_int casadi_s17[3] = {3, 7, 1};
-static const casadi_int casadi_s18[3] = {7, 4, 1};
-static const casadi_int casadi_s19[3] = {4, 7, 1};
-static const casadi_int casadi_s20[3] = {7, 2, 1};
-static const casadi_int casadi_s21[3] = {2, 7, 1};
+static const casadi_int casadi_s18[3] = {4, 1, 1};
+static const casadi_int casadi_s19[3] = {7, 4, 1};
+static const casadi_int casadi_s20[3] = {4, 7, 1};
+static const casadi_int casadi_s21[3] = {7, 2, 1};
+static const casadi_int casadi_s22[3] = {2, 7, 1};
 
 /* dsac_e_flight_pre:(p[12])->(c[23]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -2893,7 +2897,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_e_stance_guards:(x[7],p[12])->(g[4]) */
+/* dsac_e_stance_guards:(x[7],p[12])->(g[6]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3061,8 +3065,10 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(a04/a03);
   a03=(a07-a04);
   if (res[0]!=0) res[0][2]=a03;
+  if (res[0]!=0) res[0][3]=a03;
   a07=(a07+a04);
-  if (res[0]!=0) res[0][3]=a07;
+  if (res[0]!=0) res[0][4]=a07;
+  if (res[0]!=0) res[0][5]=a07;
   return 0;
 }
 
@@ -3153,7 +3159,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_stance_fg:(x[8],pc[33])->(xdot[8],g[4]) */
+/* dsac_e_stance_fg:(x[8],pc[33])->(xdot[8],g[6]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3303,8 +3309,10 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14/a01);
   a01=(a12-a14);
   if (res[1]!=0) res[1][2]=a01;
+  if (res[1]!=0) res[1][3]=a01;
   a12=(a12+a14);
-  if (res[1]!=0) res[1][3]=a12;
+  if (res[1]!=0) res[1][4]=a12;
+  if (res[1]!=0) res[1][5]=a12;
   return 0;
 }
 
@@ -3751,19 +3759,93 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_e_stance_enabled:(x[7],p[12])->(enabled[4]) */
+/* dsac_e_stance_enabled:(x[7],p[12])->(enabled[6]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0;
-  a0=CLIMB_R(1.);
-  if (res[0]!=0) res[0][0]=a0;
-  if (res[0]!=0) res[0][1]=a0;
-  a0=arg[1][11];
-  a0=(CLIMB_R(1.)/a0);
-  if (res[0]!=0) res[0][2]=a0;
-  if (res[0]!=0) res[0][3]=a0;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[1][11];
+  a01=(CLIMB_R(1.)/a00);
+  a02=arg[1][0];
+  a03=arg[1][1];
+  a04=(a02+a03);
+  a05=arg[1][5];
+  a06=arg[1][6];
+  a05=(a05+a06);
+  a06=arg[1][3];
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a05=(a05+a07);
+  a07=arg[1][4];
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a05=(a05+a08);
+  a08=arg[1][2];
+  a09=casadi_sq(a08);
+  a09=(a09*a03);
+  a05=(a05+a09);
+  a09=-CLIMB_R(2.);
+  a09=(a09*a07);
+  a09=(a09*a08);
+  a09=(a09*a03);
+  a10=arg[1][10];
+  a11=arg[0][6];
+  a11=CLIMB_F(sin)(a11);
+  a10=(a10*a11);
+  a11=CLIMB_F(cos)(a10);
+  a09=(a09*a11);
+  a05=(a05+a09);
+  a05=(a04*a05);
+  a06=(a06*a02);
+  a02=arg[0][2];
+  a09=CLIMB_F(sin)(a02);
+  a12=(a06*a09);
+  a07=(a07*a03);
+  a13=(a09*a11);
+  a02=CLIMB_F(cos)(a02);
+  a10=CLIMB_F(sin)(a10);
+  a14=(a02*a10);
+  a13=(a13+a14);
+  a13=(a07*a13);
+  a12=(a12-a13);
+  a08=(a08*a03);
+  a03=(a08*a09);
+  a12=(a12+a03);
+  a03=casadi_sq(a12);
+  a05=(a05-a03);
+  a03=(a04*a05);
+  a06=(a06*a02);
+  a11=(a02*a11);
+  a09=(a09*a10);
+  a11=(a11-a09);
+  a07=(a07*a11);
+  a06=(a06-a07);
+  a08=(a08*a02);
+  a06=(a06+a08);
+  a04=(a04*a06);
+  a04=(a06*a04);
+  a03=(a03-a04);
+  a05=(a05/a03);
+  a06=(a06*a12);
+  a06=(a06/a03);
+  a06=(a06*a00);
+  a00=(a05+a06);
+  a03=casadi_fmin(a01,a00);
+  if (res[0]!=0) res[0][2]=a03;
+  a00=(-a00);
+  a00=casadi_fmin(a01,a00);
+  if (res[0]!=0) res[0][3]=a00;
+  a05=(a05-a06);
+  a06=casadi_fmin(a01,a05);
+  if (res[0]!=0) res[0][4]=a06;
+  a05=(-a05);
+  a01=casadi_fmin(a01,a05);
+  if (res[0]!=0) res[0][5]=a01;
   return 0;
 }
 
@@ -6988,176 +7070,310 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
   a00=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
-  a00=arg[1][3];
   a01=arg[1][0];
-  a02=(a00*a01);
-  a03=arg[0][2];
-  a04=CLIMB_F(cos)(a03);
-  a05=(a02*a04);
-  a06=arg[1][4];
-  a07=arg[1][1];
-  a08=(a06*a07);
-  a09=arg[1][10];
-  a10=arg[0][6];
-  a11=CLIMB_F(sin)(a10);
-  a12=(a09*a11);
-  a13=CLIMB_F(cos)(a12);
-  a14=(a04*a13);
-  a03=CLIMB_F(sin)(a03);
-  a12=CLIMB_F(sin)(a12);
-  a15=(a03*a12);
-  a14=(a14-a15);
-  a15=(a08*a14);
-  a05=(a05-a15);
-  a15=arg[1][2];
-  a16=(a15*a07);
-  a17=(a16*a04);
-  a05=(a05+a17);
-  a17=arg[1][8];
-  a18=(a00*a17);
-  a18=(a18*a01);
-  a18=(a18*a03);
-  a19=arg[1][6];
-  a20=(a09*a19);
-  a21=arg[1][9];
-  a22=casadi_sq(a21);
-  a20=(a20*a22);
-  a20=(a20*a11);
-  a18=(a18-a20);
-  a20=(a06*a17);
-  a20=(a20*a07);
-  a23=(a03*a13);
-  a24=(a04*a12);
-  a23=(a23+a24);
-  a20=(a20*a23);
-  a18=(a18-a20);
-  a20=(a17*a15);
-  a20=(a20*a07);
-  a20=(a20*a03);
-  a18=(a18+a20);
-  a20=casadi_sq(a06);
-  a24=(a09*a20);
-  a24=(a24*a07);
-  a24=(a24*a22);
-  a24=(a24*a11);
-  a18=(a18-a24);
-  a24=(a09*a06);
-  a25=(a24*a15);
-  a25=(a25*a07);
-  a25=(a25*a22);
-  a25=(a25*a11);
-  a25=(a25*a13);
-  a18=(a18+a25);
-  a25=casadi_sq(a09);
-  a25=(a25*a06);
-  a26=(a25*a15);
-  a26=(a26*a07);
-  a26=(a26*a22);
-  a26=(a26*a12);
-  a10=CLIMB_F(cos)(a10);
-  a27=casadi_sq(a10);
-  a26=(a26*a27);
-  a18=(a18+a26);
-  a26=CLIMB_R(2.);
-  a26=(a26*a09);
-  a26=(a26*a06);
-  a28=(a26*a15);
-  a28=(a28*a07);
-  a28=(a28*a21);
-  a29=arg[0][5];
-  a28=(a28*a29);
-  a28=(a28*a12);
-  a28=(a28*a10);
-  a18=(a18+a28);
-  a28=arg[1][5];
-  a28=(a28+a19);
-  a00=casadi_sq(a00);
-  a00=(a00*a01);
-  a28=(a28+a00);
-  a20=(a20*a07);
-  a28=(a28+a20);
-  a20=casadi_sq(a15);
-  a20=(a20*a07);
-  a28=(a28+a20);
-  a20=-CLIMB_R(2.);
-  a00=(a20*a06);
-  a00=(a00*a15);
-  a00=(a00*a07);
-  a00=(a00*a13);
-  a28=(a28+a00);
-  a18=(a18/a28);
-  a05=(a05*a18);
-  a28=casadi_sq(a29);
-  a00=(a08*a28);
-  a13=(a00*a23);
-  a15=(a02*a28);
-  a19=(a15*a03);
-  a13=(a13-a19);
-  a28=(a16*a28);
-  a19=(a28*a03);
-  a13=(a13-a19);
-  a24=(a24*a07);
-  a24=(a24*a22);
-  a24=(a24*a11);
-  a11=(a24*a14);
-  a13=(a13+a11);
-  a25=(a25*a07);
-  a25=(a25*a22);
-  a22=(a25*a23);
-  a22=(a22*a27);
-  a13=(a13+a22);
-  a26=(a26*a07);
-  a26=(a26*a21);
-  a26=(a26*a29);
-  a26=(a26*a23);
-  a26=(a26*a10);
-  a13=(a13+a26);
-  a05=(a05-a13);
-  a02=(a02*a03);
-  a08=(a08*a23);
-  a02=(a02-a08);
-  a16=(a16*a03);
-  a02=(a02+a16);
-  a02=(a02*a18);
-  a01=(a17*a01);
-  a17=(a17*a07);
-  a01=(a01+a17);
-  a15=(a15*a04);
-  a01=(a01+a15);
-  a00=(a00*a14);
-  a01=(a01-a00);
-  a28=(a28*a04);
-  a01=(a01+a28);
-  a24=(a24*a23);
-  a01=(a01+a24);
-  a25=(a25*a27);
-  a25=(a25*a14);
-  a01=(a01-a25);
-  a20=(a20*a09);
-  a20=(a20*a06);
-  a20=(a20*a07);
-  a20=(a20*a21);
-  a20=(a20*a29);
-  a20=(a20*a10);
-  a20=(a20*a14);
-  a01=(a01+a20);
-  a02=(a02-a01);
-  a01=arg[1][11];
-  a02=(a02/a01);
-  a01=(a05-a02);
-  if (res[0]!=0) res[0][2]=a01;
-  a01=(a05+a02);
-  a01=(-a01);
-  a02=(a02-a05);
-  a01=casadi_fmin(a01,a02);
-  if (res[0]!=0) res[0][3]=a01;
-  a01=(-a01);
-  a01=casadi_fmin(a01,a02);
-  if (res[0]!=0) res[0][4]=a01;
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=casadi_sq(a03);
+  a04=(a00+a04);
+  a05=arg[1][3];
+  a06=(a05*a01);
+  a07=arg[0][2];
+  a08=CLIMB_F(cos)(a07);
+  a09=(a06*a08);
+  a10=arg[1][4];
+  a11=(a10*a02);
+  a12=arg[1][10];
+  a13=arg[0][6];
+  a14=CLIMB_F(sin)(a13);
+  a15=(a12*a14);
+  a16=CLIMB_F(cos)(a15);
+  a17=(a08*a16);
+  a07=CLIMB_F(sin)(a07);
+  a15=CLIMB_F(sin)(a15);
+  a18=(a07*a15);
+  a17=(a17-a18);
+  a18=(a11*a17);
+  a09=(a09-a18);
+  a18=arg[1][2];
+  a19=(a18*a02);
+  a20=(a19*a08);
+  a09=(a09+a20);
+  a20=casadi_sq(a09);
+  a04=(a04+a20);
+  a04=CLIMB_F(sqrt)(a04);
+  a20=(a03/a04);
+  a21=(a09/a04);
+  a22=(a20*a21);
+  a23=(a20/a04);
+  a24=casadi_sq(a23);
+  a25=casadi_sq(a20);
+  a00=(a00-a25);
+  a25=casadi_sq(a00);
+  a24=(a24+a25);
+  a25=arg[1][11];
+  a26=casadi_sq(a25);
+  a24=(a24+a26);
+  a26=casadi_sq(a22);
+  a24=(a24+a26);
+  a24=CLIMB_F(sqrt)(a24);
+  a22=(a22/a24);
+  a26=arg[1][8];
+  a27=(a05*a26);
+  a27=(a27*a01);
+  a27=(a27*a07);
+  a28=arg[1][6];
+  a29=(a12*a28);
+  a30=arg[1][9];
+  a31=casadi_sq(a30);
+  a29=(a29*a31);
+  a29=(a29*a14);
+  a27=(a27-a29);
+  a29=(a10*a26);
+  a29=(a29*a02);
+  a32=(a07*a16);
+  a33=(a08*a15);
+  a32=(a32+a33);
+  a29=(a29*a32);
+  a27=(a27-a29);
+  a29=(a26*a18);
+  a29=(a29*a02);
+  a29=(a29*a07);
+  a27=(a27+a29);
+  a29=casadi_sq(a10);
+  a33=(a12*a29);
+  a33=(a33*a02);
+  a33=(a33*a31);
+  a33=(a33*a14);
+  a27=(a27-a33);
+  a33=(a12*a10);
+  a34=(a33*a18);
+  a34=(a34*a02);
+  a34=(a34*a31);
+  a34=(a34*a14);
+  a34=(a34*a16);
+  a27=(a27+a34);
+  a34=casadi_sq(a12);
+  a34=(a34*a10);
+  a35=(a34*a18);
+  a35=(a35*a02);
+  a35=(a35*a31);
+  a35=(a35*a15);
+  a13=CLIMB_F(cos)(a13);
+  a36=casadi_sq(a13);
+  a35=(a35*a36);
+  a27=(a27+a35);
+  a35=CLIMB_R(2.);
+  a35=(a35*a12);
+  a35=(a35*a10);
+  a37=(a35*a18);
+  a37=(a37*a02);
+  a37=(a37*a30);
+  a38=arg[0][5];
+  a37=(a37*a38);
+  a37=(a37*a15);
+  a37=(a37*a13);
+  a27=(a27+a37);
+  a37=(a22*a27);
+  a00=(a00/a24);
+  a15=casadi_sq(a38);
+  a39=(a11*a15);
+  a40=(a39*a32);
+  a41=(a06*a15);
+  a42=(a41*a07);
+  a40=(a40-a42);
+  a15=(a19*a15);
+  a42=(a15*a07);
+  a40=(a40-a42);
+  a33=(a33*a02);
+  a33=(a33*a31);
+  a33=(a33*a14);
+  a14=(a33*a17);
+  a40=(a40+a14);
+  a34=(a34*a02);
+  a34=(a34*a31);
+  a31=(a34*a32);
+  a31=(a31*a36);
+  a40=(a40+a31);
+  a35=(a35*a02);
+  a35=(a35*a30);
+  a35=(a35*a38);
+  a35=(a35*a32);
+  a35=(a35*a13);
+  a40=(a40+a35);
+  a35=(a00*a40);
+  a31=(a25/a24);
+  a14=(a26*a01);
+  a26=(a26*a02);
+  a14=(a14+a26);
+  a41=(a41*a08);
+  a14=(a14+a41);
+  a39=(a39*a17);
+  a14=(a14-a39);
+  a15=(a15*a08);
+  a14=(a14+a15);
+  a33=(a33*a32);
+  a14=(a14+a33);
+  a34=(a34*a36);
+  a34=(a34*a17);
+  a14=(a14-a34);
+  a34=-CLIMB_R(2.);
+  a12=(a34*a12);
+  a12=(a12*a10);
+  a12=(a12*a02);
+  a12=(a12*a30);
+  a12=(a12*a38);
+  a12=(a12*a13);
+  a12=(a12*a17);
+  a14=(a14+a12);
+  a12=(a31*a14);
+  a35=(a35+a12);
+  a37=(a37-a35);
+  a35=(a09*a20);
+  a12=arg[1][5];
+  a12=(a12+a28);
+  a05=casadi_sq(a05);
+  a05=(a05*a01);
+  a12=(a12+a05);
+  a29=(a29*a02);
+  a12=(a12+a29);
+  a29=casadi_sq(a18);
+  a29=(a29*a02);
+  a12=(a12+a29);
+  a34=(a34*a10);
+  a34=(a34*a18);
+  a34=(a34*a02);
+  a34=(a34*a16);
+  a12=(a12+a34);
+  a34=(a12*a21);
+  a35=(a35+a34);
+  a34=(a35/a04);
+  a23=(a23/a24);
+  a16=(a34*a23);
+  a02=(a35*a20);
+  a02=(a09-a02);
+  a18=(a02*a00);
+  a16=(a16+a18);
+  a06=(a06*a07);
+  a11=(a11*a32);
+  a06=(a06-a11);
+  a19=(a19*a07);
+  a06=(a06+a19);
+  a19=(a06*a31);
+  a16=(a16+a19);
+  a35=(a35*a21);
+  a35=(a12-a35);
+  a19=(a35*a22);
+  a16=(a16-a19);
+  a19=(a16*a00);
+  a02=(a02-a19);
+  a19=(a16*a23);
+  a19=(a19-a34);
+  a34=(a06*a21);
+  a04=(a34/a04);
+  a07=(a04*a23);
+  a20=(a34*a20);
+  a11=(a20*a00);
+  a07=(a07-a11);
+  a11=(a03*a31);
+  a07=(a07+a11);
+  a34=(a34*a21);
+  a34=(a06-a34);
+  a21=(a34*a22);
+  a07=(a07-a21);
+  a23=(a07*a23);
+  a23=(a23-a04);
+  a04=casadi_sq(a23);
+  a00=(a07*a00);
+  a20=(a20+a00);
+  a00=casadi_sq(a20);
+  a04=(a04+a00);
+  a00=(a07*a31);
+  a03=(a03-a00);
+  a00=casadi_sq(a03);
+  a04=(a04+a00);
+  a00=(a07*a22);
+  a34=(a34+a00);
+  a00=casadi_sq(a34);
+  a04=(a04+a00);
+  a04=CLIMB_F(sqrt)(a04);
+  a23=(a23/a04);
+  a00=(a19*a23);
+  a20=(a20/a04);
+  a21=(a02*a20);
+  a00=(a00-a21);
+  a31=(a16*a31);
+  a31=(a06-a31);
+  a03=(a03/a04);
+  a21=(a31*a03);
+  a00=(a00+a21);
+  a22=(a16*a22);
+  a35=(a35+a22);
+  a34=(a34/a04);
+  a22=(a35*a34);
+  a00=(a00+a22);
+  a22=(a00*a20);
+  a02=(a02+a22);
+  a23=(a00*a23);
+  a19=(a19-a23);
+  a19=casadi_sq(a19);
+  a23=casadi_sq(a02);
+  a19=(a19+a23);
+  a23=(a00*a03);
+  a31=(a31-a23);
+  a23=casadi_sq(a31);
+  a19=(a19+a23);
+  a23=(a00*a34);
+  a35=(a35-a23);
+  a23=casadi_sq(a35);
+  a19=(a19+a23);
+  a19=CLIMB_F(sqrt)(a19);
+  a02=(a02/a19);
+  a02=(a02*a40);
+  a31=(a31/a19);
+  a31=(a31*a14);
+  a02=(a02+a31);
+  a35=(a35/a19);
+  a35=(a35*a27);
+  a02=(a02+a35);
+  a02=(a02/a19);
+  a16=(a16*a02);
+  a37=(a37+a16);
+  a20=(a20*a40);
+  a03=(a03*a14);
+  a20=(a20-a03);
+  a34=(a34*a27);
+  a20=(a20-a34);
+  a00=(a00*a02);
+  a20=(a20+a00);
+  a20=(a20/a04);
+  a07=(a07*a20);
+  a37=(a37-a07);
+  a37=(a37/a24);
+  a37=(-a37);
+  a20=(-a20);
+  a24=casadi_fmin(a37,a20);
+  if (res[0]!=0) res[0][2]=a24;
+  a27=(a27/a12);
+  a09=(a09*a27);
+  a09=(a09-a40);
+  a06=(a06*a27);
+  a06=(a06-a14);
+  a06=(a06/a25);
+  a25=(a09+a06);
+  a25=(-a25);
+  a06=(a06-a09);
+  a25=casadi_fmin(a25,a06);
+  if (res[0]!=0) res[0][3]=a25;
+  a25=(-a25);
+  a20=casadi_fmin(a20,a37);
+  a20=(-a20);
+  a25=casadi_fmin(a25,a20);
+  if (res[0]!=0) res[0][4]=a25;
   return 0;
 }
 
@@ -10381,175 +10597,309 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41;
   a00=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
-  a00=arg[1][3];
-  a01=arg[1][0];
-  a02=(a00*a01);
-  a03=arg[0][2];
-  a04=CLIMB_F(cos)(a03);
-  a05=(a02*a04);
-  a06=arg[1][4];
-  a07=arg[1][1];
-  a08=(a06*a07);
-  a09=arg[1][10];
-  a10=arg[0][6];
-  a11=CLIMB_F(sin)(a10);
-  a12=(a09*a11);
-  a13=CLIMB_F(cos)(a12);
-  a14=(a04*a13);
-  a03=CLIMB_F(sin)(a03);
-  a12=CLIMB_F(sin)(a12);
-  a15=(a03*a12);
-  a14=(a14-a15);
-  a15=(a08*a14);
-  a05=(a05-a15);
-  a15=arg[1][2];
-  a16=(a15*a07);
-  a17=(a16*a04);
-  a05=(a05+a17);
-  a17=arg[1][8];
-  a18=(a00*a17);
-  a18=(a18*a01);
-  a18=(a18*a03);
-  a19=arg[1][6];
-  a20=(a09*a19);
-  a21=arg[1][9];
-  a22=casadi_sq(a21);
-  a20=(a20*a22);
-  a20=(a20*a11);
-  a18=(a18-a20);
-  a20=(a06*a17);
-  a20=(a20*a07);
-  a23=(a03*a13);
-  a24=(a04*a12);
-  a23=(a23+a24);
-  a20=(a20*a23);
-  a18=(a18-a20);
-  a20=(a17*a15);
-  a20=(a20*a07);
-  a20=(a20*a03);
-  a18=(a18+a20);
-  a20=casadi_sq(a06);
-  a24=(a09*a20);
-  a24=(a24*a07);
-  a24=(a24*a22);
-  a24=(a24*a11);
-  a18=(a18-a24);
-  a24=(a09*a06);
-  a25=(a24*a15);
-  a25=(a25*a07);
-  a25=(a25*a22);
-  a25=(a25*a11);
-  a25=(a25*a13);
-  a18=(a18+a25);
-  a25=casadi_sq(a09);
-  a25=(a25*a06);
-  a26=(a25*a15);
-  a26=(a26*a07);
-  a26=(a26*a22);
-  a26=(a26*a12);
-  a10=CLIMB_F(cos)(a10);
-  a27=casadi_sq(a10);
-  a26=(a26*a27);
-  a18=(a18+a26);
-  a26=CLIMB_R(2.);
-  a26=(a26*a09);
-  a26=(a26*a06);
-  a28=(a26*a15);
-  a28=(a28*a07);
-  a28=(a28*a21);
-  a29=arg[0][5];
-  a28=(a28*a29);
-  a28=(a28*a12);
-  a28=(a28*a10);
-  a18=(a18+a28);
-  a28=arg[1][5];
-  a28=(a28+a19);
-  a00=casadi_sq(a00);
-  a00=(a00*a01);
-  a28=(a28+a00);
-  a20=(a20*a07);
-  a28=(a28+a20);
-  a20=casadi_sq(a15);
-  a20=(a20*a07);
-  a28=(a28+a20);
-  a20=-CLIMB_R(2.);
-  a00=(a20*a06);
-  a00=(a00*a15);
-  a00=(a00*a07);
-  a00=(a00*a13);
-  a28=(a28+a00);
-  a18=(a18/a28);
-  a05=(a05*a18);
-  a28=casadi_sq(a29);
-  a00=(a08*a28);
-  a13=(a00*a23);
-  a15=(a02*a28);
-  a19=(a15*a03);
-  a13=(a13-a19);
-  a28=(a16*a28);
-  a19=(a28*a03);
-  a13=(a13-a19);
-  a24=(a24*a07);
-  a24=(a24*a22);
-  a24=(a24*a11);
-  a11=(a24*a14);
-  a13=(a13+a11);
-  a25=(a25*a07);
-  a25=(a25*a22);
-  a22=(a25*a23);
-  a22=(a22*a27);
-  a13=(a13+a22);
-  a26=(a26*a07);
-  a26=(a26*a21);
-  a26=(a26*a29);
-  a26=(a26*a23);
-  a26=(a26*a10);
-  a13=(a13+a26);
-  a05=(a05-a13);
-  a02=(a02*a03);
-  a08=(a08*a23);
-  a02=(a02-a08);
-  a16=(a16*a03);
-  a02=(a02+a16);
-  a02=(a02*a18);
-  a01=(a17*a01);
-  a17=(a17*a07);
-  a01=(a01+a17);
-  a15=(a15*a04);
-  a01=(a01+a15);
-  a00=(a00*a14);
-  a01=(a01-a00);
-  a28=(a28*a04);
-  a01=(a01+a28);
-  a24=(a24*a23);
-  a01=(a01+a24);
-  a25=(a25*a27);
-  a25=(a25*a14);
-  a01=(a01-a25);
-  a20=(a20*a09);
-  a20=(a20*a06);
-  a20=(a20*a07);
-  a20=(a20*a21);
-  a20=(a20*a29);
-  a20=(a20*a10);
-  a20=(a20*a14);
-  a01=(a01+a20);
-  a02=(a02-a01);
   a01=arg[1][11];
-  a02=(a02/a01);
-  a01=(a05+a02);
-  if (res[0]!=0) res[0][2]=a01;
+  a02=arg[1][0];
+  a03=arg[1][1];
+  a04=(a02+a03);
+  a05=casadi_sq(a04);
+  a05=(a00+a05);
+  a06=arg[1][3];
+  a07=(a06*a02);
+  a08=arg[0][2];
+  a09=CLIMB_F(cos)(a08);
+  a10=(a07*a09);
+  a11=arg[1][4];
+  a12=(a11*a03);
+  a13=arg[1][10];
+  a14=arg[0][6];
+  a15=CLIMB_F(sin)(a14);
+  a16=(a13*a15);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a09*a17);
+  a08=CLIMB_F(sin)(a08);
+  a16=CLIMB_F(sin)(a16);
+  a19=(a08*a16);
+  a18=(a18-a19);
+  a19=(a12*a18);
+  a10=(a10-a19);
+  a19=arg[1][2];
+  a20=(a19*a03);
+  a21=(a20*a09);
+  a10=(a10+a21);
+  a21=casadi_sq(a10);
+  a05=(a05+a21);
+  a05=CLIMB_F(sqrt)(a05);
+  a21=(a04/a05);
+  a22=(a21/a05);
+  a23=casadi_sq(a22);
+  a24=casadi_sq(a21);
+  a00=(a00-a24);
+  a24=casadi_sq(a00);
+  a23=(a23+a24);
+  a24=casadi_sq(a01);
+  a23=(a23+a24);
+  a24=(a10/a05);
+  a25=(a21*a24);
+  a26=casadi_sq(a25);
+  a23=(a23+a26);
+  a23=CLIMB_F(sqrt)(a23);
+  a26=(a01/a23);
+  a27=arg[1][8];
+  a28=(a27*a02);
+  a29=(a27*a03);
+  a28=(a28+a29);
+  a29=arg[0][5];
+  a30=casadi_sq(a29);
+  a31=(a07*a30);
+  a32=(a31*a09);
+  a28=(a28+a32);
+  a32=(a12*a30);
+  a33=(a32*a18);
+  a28=(a28-a33);
+  a30=(a20*a30);
+  a33=(a30*a09);
+  a28=(a28+a33);
+  a33=(a13*a11);
+  a34=(a33*a03);
+  a35=arg[1][9];
+  a36=casadi_sq(a35);
+  a34=(a34*a36);
+  a34=(a34*a15);
+  a37=(a08*a17);
+  a09=(a09*a16);
+  a37=(a37+a09);
+  a09=(a34*a37);
+  a28=(a28+a09);
+  a09=casadi_sq(a13);
+  a09=(a09*a11);
+  a38=(a09*a03);
+  a38=(a38*a36);
+  a14=CLIMB_F(cos)(a14);
+  a39=casadi_sq(a14);
+  a40=(a38*a39);
+  a40=(a40*a18);
+  a28=(a28-a40);
+  a40=-CLIMB_R(2.);
+  a41=(a40*a13);
+  a41=(a41*a11);
+  a41=(a41*a03);
+  a41=(a41*a35);
+  a41=(a41*a29);
+  a41=(a41*a14);
+  a41=(a41*a18);
+  a28=(a28+a41);
+  a41=(a26*a28);
+  a00=(a00/a23);
+  a32=(a32*a37);
+  a31=(a31*a08);
+  a32=(a32-a31);
+  a30=(a30*a08);
+  a32=(a32-a30);
+  a34=(a34*a18);
+  a32=(a32+a34);
+  a38=(a38*a37);
+  a38=(a38*a39);
+  a32=(a32+a38);
+  a38=CLIMB_R(2.);
+  a38=(a38*a13);
+  a38=(a38*a11);
+  a34=(a38*a03);
+  a34=(a34*a35);
+  a34=(a34*a29);
+  a34=(a34*a37);
+  a34=(a34*a14);
+  a32=(a32+a34);
+  a34=(a00*a32);
+  a41=(a41-a34);
+  a25=(a25/a23);
+  a34=(a06*a27);
+  a34=(a34*a02);
+  a34=(a34*a08);
+  a18=arg[1][6];
+  a30=(a13*a18);
+  a30=(a30*a36);
+  a30=(a30*a15);
+  a34=(a34-a30);
+  a30=(a11*a27);
+  a30=(a30*a03);
+  a30=(a30*a37);
+  a34=(a34-a30);
+  a27=(a27*a19);
+  a27=(a27*a03);
+  a27=(a27*a08);
+  a34=(a34+a27);
+  a27=casadi_sq(a11);
+  a13=(a13*a27);
+  a13=(a13*a03);
+  a13=(a13*a36);
+  a13=(a13*a15);
+  a34=(a34-a13);
+  a33=(a33*a19);
+  a33=(a33*a03);
+  a33=(a33*a36);
+  a33=(a33*a15);
+  a33=(a33*a17);
+  a34=(a34+a33);
+  a09=(a09*a19);
+  a09=(a09*a03);
+  a09=(a09*a36);
+  a09=(a09*a16);
+  a09=(a09*a39);
+  a34=(a34+a09);
+  a38=(a38*a19);
+  a38=(a38*a03);
+  a38=(a38*a35);
+  a38=(a38*a29);
+  a38=(a38*a16);
+  a38=(a38*a14);
+  a34=(a34+a38);
+  a38=(a25*a34);
+  a41=(a41+a38);
+  a38=(a10*a21);
+  a14=arg[1][5];
+  a14=(a14+a18);
+  a06=casadi_sq(a06);
+  a06=(a06*a02);
+  a14=(a14+a06);
+  a27=(a27*a03);
+  a14=(a14+a27);
+  a27=casadi_sq(a19);
+  a27=(a27*a03);
+  a14=(a14+a27);
+  a40=(a40*a11);
+  a40=(a40*a19);
+  a40=(a40*a03);
+  a40=(a40*a17);
+  a14=(a14+a40);
+  a40=(a14*a24);
+  a38=(a38+a40);
+  a40=(a38/a05);
+  a22=(a22/a23);
+  a17=(a40*a22);
+  a03=(a38*a21);
+  a03=(a10-a03);
+  a19=(a03*a00);
+  a17=(a17+a19);
+  a07=(a07*a08);
+  a12=(a12*a37);
+  a07=(a07-a12);
+  a20=(a20*a08);
+  a07=(a07+a20);
+  a20=(a07*a26);
+  a17=(a17-a20);
+  a38=(a38*a24);
+  a38=(a14-a38);
+  a20=(a38*a25);
+  a17=(a17-a20);
+  a20=(a17*a00);
+  a03=(a03-a20);
+  a20=(a17*a22);
+  a20=(a20-a40);
+  a40=(a07*a24);
+  a05=(a40/a05);
+  a08=(a05*a22);
+  a21=(a40*a21);
+  a12=(a21*a00);
+  a08=(a08-a12);
+  a12=(a04*a26);
+  a08=(a08-a12);
+  a40=(a40*a24);
+  a40=(a07-a40);
+  a24=(a40*a25);
+  a08=(a08-a24);
+  a22=(a08*a22);
+  a22=(a22-a05);
+  a05=casadi_sq(a22);
+  a00=(a08*a00);
+  a21=(a21+a00);
+  a00=casadi_sq(a21);
+  a05=(a05+a00);
+  a00=(a08*a26);
+  a04=(a04+a00);
+  a00=casadi_sq(a04);
+  a05=(a05+a00);
+  a00=(a08*a25);
+  a40=(a40+a00);
+  a00=casadi_sq(a40);
+  a05=(a05+a00);
+  a05=CLIMB_F(sqrt)(a05);
+  a22=(a22/a05);
+  a00=(a20*a22);
+  a21=(a21/a05);
+  a24=(a03*a21);
+  a00=(a00-a24);
+  a26=(a17*a26);
+  a26=(a07+a26);
+  a04=(a04/a05);
+  a24=(a26*a04);
+  a00=(a00+a24);
+  a25=(a17*a25);
+  a38=(a38+a25);
+  a40=(a40/a05);
+  a25=(a38*a40);
+  a00=(a00+a25);
+  a25=(a00*a21);
+  a03=(a03+a25);
+  a22=(a00*a22);
+  a20=(a20-a22);
+  a20=casadi_sq(a20);
+  a22=casadi_sq(a03);
+  a20=(a20+a22);
+  a22=(a00*a04);
+  a26=(a26-a22);
+  a22=casadi_sq(a26);
+  a20=(a20+a22);
+  a22=(a00*a40);
+  a38=(a38-a22);
+  a22=casadi_sq(a38);
+  a20=(a20+a22);
+  a20=CLIMB_F(sqrt)(a20);
+  a03=(a03/a20);
+  a03=(a03*a32);
+  a26=(a26/a20);
+  a26=(a26*a28);
+  a03=(a03+a26);
+  a38=(a38/a20);
+  a38=(a38*a34);
+  a03=(a03+a38);
+  a03=(a03/a20);
+  a17=(a17*a03);
+  a41=(a41+a17);
+  a21=(a21*a32);
+  a04=(a04*a28);
+  a21=(a21-a04);
+  a40=(a40*a34);
+  a21=(a21-a40);
+  a00=(a00*a03);
+  a21=(a21+a00);
+  a21=(a21/a05);
+  a08=(a08*a21);
+  a41=(a41-a08);
+  a41=(a41/a23);
+  a41=(-a41);
+  a23=casadi_fmin(a41,a21);
+  if (res[0]!=0) res[0][2]=a23;
+  a34=(a34/a14);
+  a10=(a10*a34);
+  a10=(a10-a32);
+  a07=(a07*a34);
+  a07=(a07-a28);
+  a07=(a07/a01);
+  a01=(a10+a07);
   a01=(-a01);
-  a02=(a02-a05);
-  a02=casadi_fmin(a01,a02);
-  if (res[0]!=0) res[0][3]=a02;
-  a02=(-a02);
-  a02=casadi_fmin(a02,a01);
-  if (res[0]!=0) res[0][4]=a02;
+  a07=(a07-a10);
+  a01=casadi_fmin(a01,a07);
+  if (res[0]!=0) res[0][3]=a01;
+  a01=(-a01);
+  a21=casadi_fmin(a21,a41);
+  a21=(-a21);
+  a01=casadi_fmin(a01,a21);
+  if (res[0]!=0) res[0][4]=a01;
   return 0;
 }
 
@@ -20822,8 +21172,347 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_reverses_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_stance_slip_neg_painleve_jac:(x[7],p[12])->(dg_dx[1x7]) */
 static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[0][2];
+  a02=CLIMB_F(cos)(a01);
+  a03=arg[1][2];
+  a04=arg[1][1];
+  a05=(a03*a04);
+  a06=arg[0][5];
+  a07=casadi_sq(a06);
+  a08=(a05*a07);
+  a09=arg[1][3];
+  a10=arg[1][8];
+  a11=(a09*a10);
+  a12=arg[1][0];
+  a11=(a11*a12);
+  a01=CLIMB_F(sin)(a01);
+  a13=(a11*a01);
+  a14=arg[1][10];
+  a15=arg[1][6];
+  a16=(a14*a15);
+  a17=arg[1][9];
+  a18=casadi_sq(a17);
+  a16=(a16*a18);
+  a19=arg[0][6];
+  a20=CLIMB_F(sin)(a19);
+  a21=(a16*a20);
+  a13=(a13-a21);
+  a21=arg[1][4];
+  a22=(a21*a10);
+  a22=(a22*a04);
+  a23=(a14*a20);
+  a24=CLIMB_F(cos)(a23);
+  a25=(a01*a24);
+  a23=CLIMB_F(sin)(a23);
+  a26=(a02*a23);
+  a25=(a25+a26);
+  a26=(a22*a25);
+  a13=(a13-a26);
+  a10=(a10*a03);
+  a10=(a10*a04);
+  a26=(a10*a01);
+  a13=(a13+a26);
+  a26=casadi_sq(a21);
+  a27=(a14*a26);
+  a27=(a27*a04);
+  a27=(a27*a18);
+  a28=(a27*a20);
+  a13=(a13-a28);
+  a28=(a14*a21);
+  a29=(a28*a03);
+  a29=(a29*a04);
+  a29=(a29*a18);
+  a30=(a29*a20);
+  a31=(a30*a24);
+  a13=(a13+a31);
+  a31=casadi_sq(a14);
+  a31=(a31*a21);
+  a32=(a31*a03);
+  a32=(a32*a04);
+  a32=(a32*a18);
+  a33=(a32*a23);
+  a19=CLIMB_F(cos)(a19);
+  a34=casadi_sq(a19);
+  a35=(a33*a34);
+  a13=(a13+a35);
+  a35=CLIMB_R(2.);
+  a35=(a35*a14);
+  a35=(a35*a21);
+  a36=(a35*a03);
+  a36=(a36*a04);
+  a36=(a36*a17);
+  a37=(a36*a06);
+  a38=(a37*a23);
+  a39=(a38*a19);
+  a13=(a13+a39);
+  a39=arg[1][5];
+  a39=(a39+a15);
+  a15=casadi_sq(a09);
+  a15=(a15*a12);
+  a39=(a39+a15);
+  a26=(a26*a04);
+  a39=(a39+a26);
+  a26=casadi_sq(a03);
+  a26=(a26*a04);
+  a39=(a39+a26);
+  a26=-CLIMB_R(2.);
+  a15=(a26*a21);
+  a15=(a15*a03);
+  a15=(a15*a04);
+  a03=(a15*a24);
+  a39=(a39+a03);
+  a13=(a13/a39);
+  a03=arg[1][11];
+  a40=(a13/a03);
+  a41=(a05*a40);
+  a09=(a09*a12);
+  a12=(a09*a40);
+  a41=(a41+a12);
+  a41=(a08-a41);
+  a12=(a09*a07);
+  a41=(a41+a12);
+  a42=(a09*a02);
+  a43=(a21*a04);
+  a44=(a02*a24);
+  a45=(a01*a23);
+  a44=(a44-a45);
+  a45=(a43*a44);
+  a42=(a42-a45);
+  a45=(a05*a02);
+  a42=(a42+a45);
+  a45=(a09*a01);
+  a46=(a43*a25);
+  a47=(a45-a46);
+  a48=(a05*a01);
+  a47=(a47+a48);
+  a47=(a47/a03);
+  a42=(a42-a47);
+  a47=(a42/a39);
+  a10=(a10*a47);
+  a41=(a41+a10);
+  a11=(a11*a47);
+  a41=(a41+a11);
+  a41=(a02*a41);
+  a28=(a28*a04);
+  a28=(a28*a18);
+  a11=(a28*a20);
+  a10=(a11/a03);
+  a40=(a43*a40);
+  a10=(a10+a40);
+  a35=(a35*a04);
+  a35=(a35*a17);
+  a40=(a35*a06);
+  a49=(a40*a19);
+  a10=(a10-a49);
+  a31=(a31*a04);
+  a31=(a31*a18);
+  a18=(a31*a34);
+  a10=(a10-a18);
+  a07=(a43*a07);
+  a10=(a10-a07);
+  a22=(a22*a47);
+  a10=(a10-a22);
+  a10=(a44*a10);
+  a26=(a26*a14);
+  a26=(a26*a21);
+  a26=(a26*a04);
+  a26=(a26*a17);
+  a17=(a26*a06);
+  a04=(a17*a19);
+  a04=(a04/a03);
+  a18=(a18/a03);
+  a04=(a04-a18);
+  a07=(a07/a03);
+  a04=(a04-a07);
+  a04=(a04-a11);
+  a11=(a43*a13);
+  a04=(a04-a11);
+  a04=(a25*a04);
+  a10=(a10-a04);
+  a41=(a41+a10);
+  a08=(a08/a03);
+  a12=(a12/a03);
+  a08=(a08+a12);
+  a12=(a05*a13);
+  a08=(a08+a12);
+  a12=(a09*a13);
+  a08=(a08+a12);
+  a01=(a01*a08);
+  a41=(a41-a01);
+  if (res[0]!=0) res[0][2]=a41;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  a00=(a44/a03);
+  a41=(a19*a00);
+  a26=(a26*a41);
+  a41=(a25*a19);
+  a35=(a35*a41);
+  a26=(a26-a35);
+  a06=(a06+a06);
+  a02=(a02/a03);
+  a05=(a05*a02);
+  a43=(a43*a00);
+  a05=(a05-a43);
+  a09=(a09*a02);
+  a05=(a05+a09);
+  a05=(a05+a48);
+  a05=(a05+a45);
+  a05=(a05-a46);
+  a06=(a06*a05);
+  a26=(a26+a06);
+  a06=(a19*a47);
+  a05=(a23*a06);
+  a36=(a36*a05);
+  a26=(a26+a36);
+  if (res[0]!=0) res[0][5]=a26;
+  a03=(a25/a03);
+  a03=(a28*a03);
+  a28=(a28*a44);
+  a03=(a03-a28);
+  a28=(a24*a47);
+  a29=(a29*a28);
+  a03=(a03+a29);
+  a27=(a27*a47);
+  a03=(a03-a27);
+  a16=(a16*a47);
+  a03=(a03-a16);
+  a37=(a37*a06);
+  a34=(a34*a47);
+  a32=(a32*a34);
+  a37=(a37+a32);
+  a24=(a24*a37);
+  a30=(a30*a47);
+  a13=(a13/a39);
+  a13=(a13*a42);
+  a15=(a15*a13);
+  a30=(a30-a15);
+  a23=(a23*a30);
+  a24=(a24-a23);
+  a24=(a24+a10);
+  a14=(a14*a24);
+  a03=(a03+a14);
+  a03=(a19*a03);
+  a17=(a17*a00);
+  a40=(a40*a25);
+  a17=(a17-a40);
+  a38=(a38*a47);
+  a17=(a17+a38);
+  a19=(a19+a19);
+  a33=(a33*a47);
+  a00=(a31*a00);
+  a31=(a31*a25);
+  a00=(a00+a31);
+  a33=(a33-a00);
+  a19=(a19*a33);
+  a17=(a17+a19);
+  a20=(a20*a17);
+  a03=(a03-a20);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f67(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_painleve_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_painleve_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_painleve_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_painleve_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_painleve_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_painleve_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_neg_painleve_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_painleve_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_painleve_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_painleve_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_painleve_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_stance_slip_neg_reverses_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -20842,7 +21531,7 @@ static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f67(arg, res, iw, w, mem);
+  return casadi_f68(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -20929,7 +21618,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_work_bytes(ca
 }
 
 /* dsac_e_reset_stance_slip_neg_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20952,7 +21641,7 @@ static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f68(arg, res, iw, w, mem);
+  return casadi_f69(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_alloc_mem(void) {
@@ -21039,7 +21728,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_work_bytes(casadi
 }
 
 /* dsac_e_reset_stance_slip_neg_reverses_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21100,7 +21789,7 @@ static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f69(arg, res, iw, w, mem);
+  return casadi_f70(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -21187,7 +21876,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_work_bytes(ca
 }
 
 /* dsac_e_guard_stance_slip_neg_sticks_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21206,7 +21895,7 @@ static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f70(arg, res, iw, w, mem);
+  return casadi_f71(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -21293,7 +21982,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_work_bytes(casa
 }
 
 /* dsac_e_reset_stance_slip_neg_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21316,7 +22005,7 @@ static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f71(arg, res, iw, w, mem);
+  return casadi_f72(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_alloc_mem(void) {
@@ -21403,7 +22092,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_work_bytes(casadi_i
 }
 
 /* dsac_e_reset_stance_slip_neg_sticks_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21464,7 +22153,7 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f72(arg, res, iw, w, mem);
+  return casadi_f73(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -21551,7 +22240,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_work_bytes(casa
 }
 
 /* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21570,7 +22259,7 @@ static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f73(arg, res, iw, w, mem);
+  return casadi_f74(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
@@ -21657,7 +22346,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_w
 }
 
 /* dsac_e_guard_stance_slip_pos_begins_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21909,7 +22598,7 @@ static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f74(arg, res, iw, w, mem);
+  return casadi_f75(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -21996,7 +22685,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_work_bytes(casa
 }
 
 /* dsac_e_reset_stance_slip_pos_begins:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22019,7 +22708,7 @@ static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f75(arg, res, iw, w, mem);
+  return casadi_f76(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_alloc_mem(void) {
@@ -22106,7 +22795,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_work_bytes(casadi_i
 }
 
 /* dsac_e_reset_stance_slip_pos_begins_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -22167,7 +22856,7 @@ static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f76(arg, res, iw, w, mem);
+  return casadi_f77(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -22253,8 +22942,347 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_work_bytes(casa
   return 0;
 }
 
+/* dsac_e_guard_stance_slip_pos_painleve_jac:(x[7],p[12])->(dg_dx[1x7]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[0][2];
+  a02=CLIMB_F(cos)(a01);
+  a03=arg[1][2];
+  a04=arg[1][1];
+  a05=(a03*a04);
+  a06=arg[1][3];
+  a07=arg[1][8];
+  a08=(a06*a07);
+  a09=arg[1][0];
+  a08=(a08*a09);
+  a01=CLIMB_F(sin)(a01);
+  a10=(a08*a01);
+  a11=arg[1][10];
+  a12=arg[1][6];
+  a13=(a11*a12);
+  a14=arg[1][9];
+  a15=casadi_sq(a14);
+  a13=(a13*a15);
+  a16=arg[0][6];
+  a17=CLIMB_F(sin)(a16);
+  a18=(a13*a17);
+  a10=(a10-a18);
+  a18=arg[1][4];
+  a19=(a18*a07);
+  a19=(a19*a04);
+  a20=(a11*a17);
+  a21=CLIMB_F(cos)(a20);
+  a22=(a01*a21);
+  a20=CLIMB_F(sin)(a20);
+  a23=(a02*a20);
+  a22=(a22+a23);
+  a23=(a19*a22);
+  a10=(a10-a23);
+  a07=(a07*a03);
+  a07=(a07*a04);
+  a23=(a07*a01);
+  a10=(a10+a23);
+  a23=casadi_sq(a18);
+  a24=(a11*a23);
+  a24=(a24*a04);
+  a24=(a24*a15);
+  a25=(a24*a17);
+  a10=(a10-a25);
+  a25=(a11*a18);
+  a26=(a25*a03);
+  a26=(a26*a04);
+  a26=(a26*a15);
+  a27=(a26*a17);
+  a28=(a27*a21);
+  a10=(a10+a28);
+  a28=casadi_sq(a11);
+  a28=(a28*a18);
+  a29=(a28*a03);
+  a29=(a29*a04);
+  a29=(a29*a15);
+  a30=(a29*a20);
+  a16=CLIMB_F(cos)(a16);
+  a31=casadi_sq(a16);
+  a32=(a30*a31);
+  a10=(a10+a32);
+  a32=CLIMB_R(2.);
+  a32=(a32*a11);
+  a32=(a32*a18);
+  a33=(a32*a03);
+  a33=(a33*a04);
+  a33=(a33*a14);
+  a34=arg[0][5];
+  a35=(a33*a34);
+  a36=(a35*a20);
+  a37=(a36*a16);
+  a10=(a10+a37);
+  a37=arg[1][5];
+  a37=(a37+a12);
+  a12=casadi_sq(a06);
+  a12=(a12*a09);
+  a37=(a37+a12);
+  a23=(a23*a04);
+  a37=(a37+a23);
+  a23=casadi_sq(a03);
+  a23=(a23*a04);
+  a37=(a37+a23);
+  a23=-CLIMB_R(2.);
+  a12=(a23*a18);
+  a12=(a12*a03);
+  a12=(a12*a04);
+  a03=(a12*a21);
+  a37=(a37+a03);
+  a10=(a10/a37);
+  a03=arg[1][11];
+  a38=(a10/a03);
+  a39=(a05*a38);
+  a06=(a06*a09);
+  a09=(a06*a38);
+  a39=(a39+a09);
+  a09=casadi_sq(a34);
+  a40=(a05*a09);
+  a39=(a39+a40);
+  a41=(a06*a09);
+  a39=(a39+a41);
+  a42=(a06*a01);
+  a43=(a18*a04);
+  a44=(a43*a22);
+  a45=(a42-a44);
+  a46=(a05*a01);
+  a45=(a45+a46);
+  a45=(a45/a03);
+  a47=(a06*a02);
+  a48=(a02*a21);
+  a49=(a01*a20);
+  a48=(a48-a49);
+  a49=(a43*a48);
+  a47=(a47-a49);
+  a49=(a05*a02);
+  a47=(a47+a49);
+  a45=(a45+a47);
+  a47=(a45/a37);
+  a07=(a07*a47);
+  a39=(a39+a07);
+  a08=(a08*a47);
+  a39=(a39+a08);
+  a39=(a02*a39);
+  a25=(a25*a04);
+  a25=(a25*a15);
+  a08=(a25*a17);
+  a07=(a08/a03);
+  a38=(a43*a38);
+  a07=(a07+a38);
+  a32=(a32*a04);
+  a32=(a32*a14);
+  a38=(a32*a34);
+  a49=(a38*a16);
+  a07=(a07+a49);
+  a28=(a28*a04);
+  a28=(a28*a15);
+  a15=(a28*a31);
+  a07=(a07+a15);
+  a09=(a43*a09);
+  a07=(a07+a09);
+  a19=(a19*a47);
+  a07=(a07+a19);
+  a07=(a48*a07);
+  a15=(a15/a03);
+  a23=(a23*a11);
+  a23=(a23*a18);
+  a23=(a23*a04);
+  a23=(a23*a14);
+  a14=(a23*a34);
+  a04=(a14*a16);
+  a04=(a04/a03);
+  a15=(a15-a04);
+  a09=(a09/a03);
+  a15=(a15+a09);
+  a15=(a15-a08);
+  a08=(a43*a10);
+  a15=(a15-a08);
+  a15=(a22*a15);
+  a07=(a07+a15);
+  a39=(a39-a07);
+  a15=(a05*a10);
+  a40=(a40/a03);
+  a41=(a41/a03);
+  a40=(a40+a41);
+  a15=(a15-a40);
+  a40=(a06*a10);
+  a15=(a15+a40);
+  a01=(a01*a15);
+  a39=(a39-a01);
+  if (res[0]!=0) res[0][2]=a39;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  a34=(a34+a34);
+  a00=(a48/a03);
+  a43=(a43*a00);
+  a02=(a02/a03);
+  a05=(a05*a02);
+  a43=(a43-a05);
+  a06=(a06*a02);
+  a43=(a43-a06);
+  a43=(a43+a46);
+  a43=(a43+a42);
+  a43=(a43-a44);
+  a34=(a34*a43);
+  a43=(a16*a00);
+  a23=(a23*a43);
+  a43=(a22*a16);
+  a32=(a32*a43);
+  a23=(a23+a32);
+  a34=(a34-a23);
+  a23=(a16*a47);
+  a32=(a20*a23);
+  a33=(a33*a32);
+  a34=(a34+a33);
+  if (res[0]!=0) res[0][5]=a34;
+  a34=(a21*a47);
+  a26=(a26*a34);
+  a03=(a22/a03);
+  a03=(a25*a03);
+  a25=(a25*a48);
+  a03=(a03+a25);
+  a26=(a26-a03);
+  a24=(a24*a47);
+  a26=(a26-a24);
+  a13=(a13*a47);
+  a26=(a26-a13);
+  a35=(a35*a23);
+  a31=(a31*a47);
+  a29=(a29*a31);
+  a35=(a35+a29);
+  a21=(a21*a35);
+  a27=(a27*a47);
+  a10=(a10/a37);
+  a10=(a10*a45);
+  a12=(a12*a10);
+  a27=(a27-a12);
+  a20=(a20*a27);
+  a21=(a21-a20);
+  a21=(a21-a07);
+  a11=(a11*a21);
+  a26=(a26+a11);
+  a26=(a16*a26);
+  a36=(a36*a47);
+  a14=(a14*a00);
+  a38=(a38*a22);
+  a14=(a14+a38);
+  a36=(a36-a14);
+  a16=(a16+a16);
+  a00=(a28*a00);
+  a28=(a28*a22);
+  a00=(a00-a28);
+  a30=(a30*a47);
+  a00=(a00+a30);
+  a16=(a16*a00);
+  a36=(a36+a16);
+  a17=(a17*a36);
+  a26=(a26-a17);
+  if (res[0]!=0) res[0][6]=a26;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f78(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_painleve_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_painleve_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_painleve_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_painleve_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_pos_painleve_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_pos_painleve_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_pos_painleve_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_pos_painleve_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_pos_painleve_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_painleve_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_painleve_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* dsac_e_guard_stance_slip_pos_reverses_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -22273,7 +23301,7 @@ static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f77(arg, res, iw, w, mem);
+  return casadi_f79(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -22360,7 +23388,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_work_bytes(ca
 }
 
 /* dsac_e_reset_stance_slip_pos_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22383,7 +23411,7 @@ static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f78(arg, res, iw, w, mem);
+  return casadi_f80(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_alloc_mem(void) {
@@ -22470,7 +23498,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_work_bytes(casadi
 }
 
 /* dsac_e_reset_stance_slip_pos_reverses_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -22531,7 +23559,7 @@ static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f79(arg, res, iw, w, mem);
+  return casadi_f81(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -22618,7 +23646,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_work_bytes(ca
 }
 
 /* dsac_e_guard_stance_slip_pos_sticks_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -22637,7 +23665,7 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f80(arg, res, iw, w, mem);
+  return casadi_f82(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -22724,7 +23752,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_work_bytes(casa
 }
 
 /* dsac_e_reset_stance_slip_pos_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22747,7 +23775,7 @@ static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f81(arg, res, iw, w, mem);
+  return casadi_f83(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_alloc_mem(void) {
@@ -22834,7 +23862,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_work_bytes(casadi_i
 }
 
 /* dsac_e_reset_stance_slip_pos_sticks_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -22895,7 +23923,7 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f82(arg, res, iw, w, mem);
+  return casadi_f84(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -22982,7 +24010,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_work_bytes(casa
 }
 
 /* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23001,7 +24029,7 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f83(arg, res, iw, w, mem);
+  return casadi_f85(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
@@ -23088,7 +24116,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_w
 }
 
 /* dsac_e_section_release_to:(s[3],p[12])->(x[7],dx_ds[7x3]) */
-static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23132,7 +24160,7 @@ static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f84(arg, res, iw, w, mem);
+  return casadi_f86(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_alloc_mem(void) {
@@ -23221,7 +24249,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_work_bytes(casadi_int *sz_arg
 }
 
 /* dsac_e_section_release_from:(x[7],p[12])->(s[3],ds_dx[3x7]) */
-static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23259,7 +24287,7 @@ static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f85(arg, res, iw, w, mem);
+  return casadi_f87(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_alloc_mem(void) {
@@ -23348,7 +24376,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_e_section_release_sliding_to:(s[4],p[12])->(x[7],dx_ds[7x4]) */
-static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23400,7 +24428,7 @@ static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f86(arg, res, iw, w, mem);
+  return casadi_f88(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_alloc_mem(void) {
@@ -23458,7 +24486,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_section_release_sliding_to_name_out(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s18;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -23467,7 +24495,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_to_sparsit
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_to_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s18;
+    case 1: return casadi_s19;
     default: return 0;
   }
 }
@@ -23489,7 +24517,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_work_bytes(casadi_int
 }
 
 /* dsac_e_section_release_sliding_from:(x[7],p[12])->(s[4],ds_dx[4x7]) */
-static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23536,7 +24564,7 @@ static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f87(arg, res, iw, w, mem);
+  return casadi_f89(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_alloc_mem(void) {
@@ -23602,8 +24630,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_from_spars
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
-    case 1: return casadi_s19;
+    case 0: return casadi_s18;
+    case 1: return casadi_s20;
     default: return 0;
   }
 }
@@ -23625,7 +24653,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_work_bytes(casadi_i
 }
 
 /* dsac_e_section_phase_to:(s[2],p[12])->(x[7],dx_ds[7x2]) */
-static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23662,7 +24690,7 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f88(arg, res, iw, w, mem);
+  return casadi_f90(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_alloc_mem(void) {
@@ -23729,7 +24757,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_to_sparsity_in(casad
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_to_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s20;
+    case 1: return casadi_s21;
     default: return 0;
   }
 }
@@ -23751,7 +24779,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_section_phase_from:(x[7],p[12])->(s[2],ds_dx[2x7]) */
-static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23780,7 +24808,7 @@ static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f89(arg, res, iw, w, mem);
+  return casadi_f91(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from_alloc_mem(void) {
@@ -23847,7 +24875,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_from_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_from_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s8;
-    case 1: return casadi_s21;
+    case 1: return casadi_s22;
     default: return 0;
   }
 }

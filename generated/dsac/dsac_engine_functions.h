@@ -1424,6 +1424,27 @@ int dsac_e_reset_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casad
 #define dsac_e_reset_stance_slip_neg_begins_jac_SZ_RES 1
 #define dsac_e_reset_stance_slip_neg_begins_jac_SZ_IW 0
 #define dsac_e_reset_stance_slip_neg_begins_jac_SZ_W 0
+int dsac_e_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_stance_slip_neg_painleve_jac_alloc_mem(void);
+int dsac_e_guard_stance_slip_neg_painleve_jac_init_mem(int mem);
+void dsac_e_guard_stance_slip_neg_painleve_jac_free_mem(int mem);
+int dsac_e_guard_stance_slip_neg_painleve_jac_checkout(void);
+void dsac_e_guard_stance_slip_neg_painleve_jac_release(int mem);
+void dsac_e_guard_stance_slip_neg_painleve_jac_incref(void);
+void dsac_e_guard_stance_slip_neg_painleve_jac_decref(void);
+casadi_int dsac_e_guard_stance_slip_neg_painleve_jac_n_in(void);
+casadi_int dsac_e_guard_stance_slip_neg_painleve_jac_n_out(void);
+casadi_real dsac_e_guard_stance_slip_neg_painleve_jac_default_in(casadi_int i);
+const char* dsac_e_guard_stance_slip_neg_painleve_jac_name_in(casadi_int i);
+const char* dsac_e_guard_stance_slip_neg_painleve_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_stance_slip_neg_painleve_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_stance_slip_neg_painleve_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_stance_slip_neg_painleve_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_stance_slip_neg_painleve_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_stance_slip_neg_painleve_jac_SZ_ARG 2
+#define dsac_e_guard_stance_slip_neg_painleve_jac_SZ_RES 1
+#define dsac_e_guard_stance_slip_neg_painleve_jac_SZ_IW 0
+#define dsac_e_guard_stance_slip_neg_painleve_jac_SZ_W 0
 int dsac_e_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_stance_slip_neg_reverses_jac_alloc_mem(void);
 int dsac_e_guard_stance_slip_neg_reverses_jac_init_mem(int mem);
@@ -1634,6 +1655,27 @@ int dsac_e_reset_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casad
 #define dsac_e_reset_stance_slip_pos_begins_jac_SZ_RES 1
 #define dsac_e_reset_stance_slip_pos_begins_jac_SZ_IW 0
 #define dsac_e_reset_stance_slip_pos_begins_jac_SZ_W 0
+int dsac_e_guard_stance_slip_pos_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_stance_slip_pos_painleve_jac_alloc_mem(void);
+int dsac_e_guard_stance_slip_pos_painleve_jac_init_mem(int mem);
+void dsac_e_guard_stance_slip_pos_painleve_jac_free_mem(int mem);
+int dsac_e_guard_stance_slip_pos_painleve_jac_checkout(void);
+void dsac_e_guard_stance_slip_pos_painleve_jac_release(int mem);
+void dsac_e_guard_stance_slip_pos_painleve_jac_incref(void);
+void dsac_e_guard_stance_slip_pos_painleve_jac_decref(void);
+casadi_int dsac_e_guard_stance_slip_pos_painleve_jac_n_in(void);
+casadi_int dsac_e_guard_stance_slip_pos_painleve_jac_n_out(void);
+casadi_real dsac_e_guard_stance_slip_pos_painleve_jac_default_in(casadi_int i);
+const char* dsac_e_guard_stance_slip_pos_painleve_jac_name_in(casadi_int i);
+const char* dsac_e_guard_stance_slip_pos_painleve_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_stance_slip_pos_painleve_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_stance_slip_pos_painleve_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_stance_slip_pos_painleve_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_stance_slip_pos_painleve_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_stance_slip_pos_painleve_jac_SZ_ARG 2
+#define dsac_e_guard_stance_slip_pos_painleve_jac_SZ_RES 1
+#define dsac_e_guard_stance_slip_pos_painleve_jac_SZ_IW 0
+#define dsac_e_guard_stance_slip_pos_painleve_jac_SZ_W 0
 int dsac_e_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_stance_slip_pos_reverses_jac_alloc_mem(void);
 int dsac_e_guard_stance_slip_pos_reverses_jac_init_mem(int mem);

@@ -76,6 +76,12 @@ extern "C" {
 #define casadi_f138 CASADI_PREFIX(f138)
 #define casadi_f139 CASADI_PREFIX(f139)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f140 CASADI_PREFIX(f140)
+#define casadi_f141 CASADI_PREFIX(f141)
+#define casadi_f142 CASADI_PREFIX(f142)
+#define casadi_f143 CASADI_PREFIX(f143)
+#define casadi_f144 CASADI_PREFIX(f144)
+#define casadi_f145 CASADI_PREFIX(f145)
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
@@ -7961,15 +7967,76 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins_enabled:(x[7],p[12])->(conditions) */
+/* dsac_guard_stance_slip_neg_begins_enabled:(x[7],p[12])->(conditions[2]) */
 static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0;
-  a0=arg[1]? arg[1][11] : 0;
-  a0=(1./a0);
-  if (res[0]!=0) res[0][0]=a0;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=(1./a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a10=sin(a10);
+  a09=(a09*a10);
+  a10=cos(a09);
+  a08=(a08*a10);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a08=sin(a01);
+  a10=(a05*a08);
+  a06=(a06*a02);
+  a09=(a01+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a10=(a10-a11);
+  a07=(a07*a02);
+  a08=(a07*a08);
+  a10=(a10+a08);
+  a08=casadi_sq(a10);
+  a04=(a04-a08);
+  a08=(a03*a04);
+  a01=cos(a01);
+  a05=(a05*a01);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a03=(a03*a05);
+  a03=(a05*a03);
+  a08=(a08-a03);
+  a04=(a04/a08);
+  a05=(a05*a10);
+  a05=(a05/a08);
+  a05=(a05*a00);
+  a04=(a04+a05);
+  if (res[0]!=0) res[0][1]=a04;
   return 0;
 }
 
@@ -8039,7 +8106,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -8391,106 +8458,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses:(x[7],p[12])->(g) */
+/* dsac_guard_stance_slip_neg_painleve:(x[7],p[12])->(g) */
 static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)iw;
-  (void)w;
-  (void)mem;
-  casadi_real a0;
-  a0=arg[0]? arg[0][4] : 0;
-  if (res[0]!=0) res[0][0]=a0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_alloc_mem(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_init_mem(int mem) {
-  (void)mem;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_free_mem(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_reverses_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_reverses_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_reverses_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_reverses_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "x";
-    case 1: return "p";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_reverses_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "g";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s5;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
-/* dsac_guard_stance_slip_neg_reverses_enabled:(x[7],p[12])->(conditions) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8650,13 +8619,982 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a02=(a02-a01);
   a01=arg[1]? arg[1][11] : 0;
   a02=(a02/a01);
-  a05=(a05+a02);
+  a05=(a05-a02);
   if (res[0]!=0) res[0][0]=a05;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f42(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_painleve_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_painleve_enabled:(x[7],p[12])->(conditions[2]) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=(1./a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a10=sin(a10);
+  a09=(a09*a10);
+  a10=cos(a09);
+  a08=(a08*a10);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a08=sin(a01);
+  a10=(a05*a08);
+  a06=(a06*a02);
+  a09=(a01+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a10=(a10-a11);
+  a07=(a07*a02);
+  a08=(a07*a08);
+  a10=(a10+a08);
+  a08=casadi_sq(a10);
+  a04=(a04-a08);
+  a08=(a03*a04);
+  a01=cos(a01);
+  a05=(a05*a01);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a03=(a03*a05);
+  a03=(a05*a03);
+  a08=(a08-a03);
+  a04=(a04/a08);
+  a05=(a05*a10);
+  a05=(a05/a08);
+  a05=(a05*a00);
+  a04=(a04+a05);
+  a04=(-a04);
+  if (res[0]!=0) res[0][1]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f43(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_painleve_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_painleve_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=cos(a00);
+  a02=arg[1]? arg[1][2] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02*a03);
+  a05=arg[0]? arg[0][5] : 0;
+  a06=casadi_sq(a05);
+  a07=(a04*a06);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=arg[1]? arg[1][8] : 0;
+  a10=(a08*a09);
+  a11=arg[1]? arg[1][0] : 0;
+  a10=(a10*a11);
+  a12=sin(a00);
+  a13=(a10*a12);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=arg[1]? arg[1][6] : 0;
+  a16=(a14*a15);
+  a17=arg[1]? arg[1][9] : 0;
+  a18=casadi_sq(a17);
+  a16=(a16*a18);
+  a19=arg[0]? arg[0][6] : 0;
+  a20=sin(a19);
+  a21=(a16*a20);
+  a13=(a13-a21);
+  a21=arg[1]? arg[1][4] : 0;
+  a22=(a21*a09);
+  a22=(a22*a03);
+  a23=(a14*a20);
+  a00=(a00+a23);
+  a24=sin(a00);
+  a25=(a22*a24);
+  a13=(a13-a25);
+  a09=(a09*a02);
+  a09=(a09*a03);
+  a25=(a09*a12);
+  a13=(a13+a25);
+  a25=casadi_sq(a21);
+  a26=(a14*a25);
+  a26=(a26*a03);
+  a26=(a26*a18);
+  a27=(a26*a20);
+  a13=(a13-a27);
+  a27=(a14*a21);
+  a28=(a27*a02);
+  a28=(a28*a03);
+  a28=(a28*a18);
+  a29=(a28*a20);
+  a30=cos(a23);
+  a31=(a29*a30);
+  a13=(a13+a31);
+  a31=casadi_sq(a14);
+  a31=(a31*a21);
+  a32=(a31*a02);
+  a32=(a32*a03);
+  a32=(a32*a18);
+  a23=sin(a23);
+  a33=(a32*a23);
+  a19=cos(a19);
+  a34=casadi_sq(a19);
+  a35=(a33*a34);
+  a13=(a13+a35);
+  a35=2.;
+  a35=(a35*a14);
+  a35=(a35*a21);
+  a36=(a35*a02);
+  a36=(a36*a03);
+  a36=(a36*a17);
+  a37=(a36*a05);
+  a38=(a37*a23);
+  a39=(a38*a19);
+  a13=(a13+a39);
+  a39=arg[1]? arg[1][5] : 0;
+  a39=(a39+a15);
+  a15=casadi_sq(a08);
+  a15=(a15*a11);
+  a39=(a39+a15);
+  a25=(a25*a03);
+  a39=(a39+a25);
+  a25=casadi_sq(a02);
+  a25=(a25*a03);
+  a39=(a39+a25);
+  a25=-2.;
+  a15=(a25*a21);
+  a15=(a15*a02);
+  a15=(a15*a03);
+  a02=(a15*a30);
+  a39=(a39+a02);
+  a13=(a13/a39);
+  a02=arg[1]? arg[1][11] : 0;
+  a40=(a13/a02);
+  a41=(a04*a40);
+  a08=(a08*a11);
+  a11=(a08*a40);
+  a41=(a41+a11);
+  a41=(a07-a41);
+  a11=(a08*a06);
+  a41=(a41+a11);
+  a42=(a08*a01);
+  a43=(a21*a03);
+  a00=cos(a00);
+  a44=(a43*a00);
+  a42=(a42-a44);
+  a44=(a04*a01);
+  a42=(a42+a44);
+  a44=(a08*a12);
+  a45=(a43*a24);
+  a46=(a44-a45);
+  a47=(a04*a12);
+  a46=(a46+a47);
+  a46=(a46/a02);
+  a42=(a42-a46);
+  a46=(a42/a39);
+  a09=(a09*a46);
+  a41=(a41+a09);
+  a10=(a10*a46);
+  a41=(a41+a10);
+  a41=(a01*a41);
+  a27=(a27*a03);
+  a27=(a27*a18);
+  a10=(a27*a20);
+  a09=(a10/a02);
+  a40=(a43*a40);
+  a09=(a09+a40);
+  a35=(a35*a03);
+  a35=(a35*a17);
+  a40=(a35*a05);
+  a48=(a40*a19);
+  a09=(a09-a48);
+  a31=(a31*a03);
+  a31=(a31*a18);
+  a18=(a31*a34);
+  a09=(a09-a18);
+  a06=(a43*a06);
+  a09=(a09-a06);
+  a22=(a22*a46);
+  a09=(a09-a22);
+  a09=(a00*a09);
+  a25=(a25*a14);
+  a25=(a25*a21);
+  a25=(a25*a03);
+  a25=(a25*a17);
+  a17=(a25*a05);
+  a03=(a17*a19);
+  a03=(a03/a02);
+  a18=(a18/a02);
+  a03=(a03-a18);
+  a06=(a06/a02);
+  a03=(a03-a06);
+  a03=(a03-a10);
+  a10=(a43*a13);
+  a03=(a03-a10);
+  a03=(a24*a03);
+  a09=(a09-a03);
+  a41=(a41+a09);
+  a07=(a07/a02);
+  a11=(a11/a02);
+  a07=(a07+a11);
+  a11=(a04*a13);
+  a07=(a07+a11);
+  a11=(a08*a13);
+  a07=(a07+a11);
+  a12=(a12*a07);
+  a41=(a41-a12);
+  if (res[0]!=0) res[0][0]=a41;
+  a41=(a00/a02);
+  a12=(a19*a41);
+  a25=(a25*a12);
+  a12=(a24*a19);
+  a35=(a35*a12);
+  a25=(a25-a35);
+  a05=(a05+a05);
+  a01=(a01/a02);
+  a04=(a04*a01);
+  a43=(a43*a41);
+  a04=(a04-a43);
+  a08=(a08*a01);
+  a04=(a04+a08);
+  a04=(a04+a47);
+  a04=(a04+a44);
+  a04=(a04-a45);
+  a05=(a05*a04);
+  a25=(a25+a05);
+  a05=(a19*a46);
+  a04=(a23*a05);
+  a36=(a36*a04);
+  a25=(a25+a36);
+  if (res[0]!=0) res[0][1]=a25;
+  a02=(a24/a02);
+  a02=(a27*a02);
+  a27=(a27*a00);
+  a02=(a02-a27);
+  a27=(a30*a46);
+  a28=(a28*a27);
+  a02=(a02+a28);
+  a26=(a26*a46);
+  a02=(a02-a26);
+  a16=(a16*a46);
+  a02=(a02-a16);
+  a37=(a37*a05);
+  a34=(a34*a46);
+  a32=(a32*a34);
+  a37=(a37+a32);
+  a30=(a30*a37);
+  a29=(a29*a46);
+  a13=(a13/a39);
+  a13=(a13*a42);
+  a15=(a15*a13);
+  a29=(a29-a15);
+  a23=(a23*a29);
+  a30=(a30-a23);
+  a30=(a30+a09);
+  a14=(a14*a30);
+  a02=(a02+a14);
+  a02=(a19*a02);
+  a17=(a17*a41);
+  a40=(a40*a24);
+  a17=(a17-a40);
+  a38=(a38*a46);
+  a17=(a17+a38);
+  a19=(a19+a19);
+  a33=(a33*a46);
+  a41=(a31*a41);
+  a31=(a31*a24);
+  a41=(a41+a31);
+  a33=(a33-a41);
+  a19=(a19*a33);
+  a17=(a17+a19);
+  a20=(a20*a17);
+  a02=(a02-a20);
+  if (res[0]!=0) res[0][2]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f44(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_painleve_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_reverses:(x[7],p[12])->(g) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f45(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_reverses_enabled:(x[7],p[12])->(conditions[2]) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=1.;
+  a05=casadi_sq(a03);
+  a05=(a04+a05);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=(a06*a01);
+  a08=arg[0]? arg[0][2] : 0;
+  a09=cos(a08);
+  a10=(a07*a09);
+  a11=arg[1]? arg[1][4] : 0;
+  a12=(a11*a02);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a16=(a13*a15);
+  a17=(a08+a16);
+  a18=cos(a17);
+  a19=(a12*a18);
+  a10=(a10-a19);
+  a19=arg[1]? arg[1][2] : 0;
+  a20=(a19*a02);
+  a21=(a20*a09);
+  a10=(a10+a21);
+  a21=casadi_sq(a10);
+  a05=(a05+a21);
+  a05=sqrt(a05);
+  a21=(a03/a05);
+  a22=(a21/a05);
+  a23=casadi_sq(a22);
+  a24=casadi_sq(a21);
+  a04=(a04-a24);
+  a24=casadi_sq(a04);
+  a23=(a23+a24);
+  a24=casadi_sq(a00);
+  a23=(a23+a24);
+  a24=(a10/a05);
+  a25=(a21*a24);
+  a26=casadi_sq(a25);
+  a23=(a23+a26);
+  a23=sqrt(a23);
+  a00=(a00/a23);
+  a26=arg[1]? arg[1][8] : 0;
+  a27=(a26*a01);
+  a28=(a26*a02);
+  a27=(a27+a28);
+  a28=arg[0]? arg[0][5] : 0;
+  a29=casadi_sq(a28);
+  a30=(a07*a29);
+  a31=(a30*a09);
+  a27=(a27+a31);
+  a31=(a12*a29);
+  a32=(a31*a18);
+  a27=(a27-a32);
+  a29=(a20*a29);
+  a09=(a29*a09);
+  a27=(a27+a09);
+  a09=(a13*a11);
+  a32=(a09*a02);
+  a33=arg[1]? arg[1][9] : 0;
+  a34=casadi_sq(a33);
+  a32=(a32*a34);
+  a32=(a32*a15);
+  a17=sin(a17);
+  a35=(a32*a17);
+  a27=(a27+a35);
+  a35=casadi_sq(a13);
+  a35=(a35*a11);
+  a36=(a35*a02);
+  a36=(a36*a34);
+  a14=cos(a14);
+  a37=casadi_sq(a14);
+  a38=(a36*a37);
+  a38=(a38*a18);
+  a27=(a27-a38);
+  a38=-2.;
+  a39=(a38*a13);
+  a39=(a39*a11);
+  a39=(a39*a02);
+  a39=(a39*a33);
+  a39=(a39*a28);
+  a39=(a39*a14);
+  a39=(a39*a18);
+  a27=(a27+a39);
+  a39=(a00*a27);
+  a04=(a04/a23);
+  a31=(a31*a17);
+  a08=sin(a08);
+  a30=(a30*a08);
+  a31=(a31-a30);
+  a29=(a29*a08);
+  a31=(a31-a29);
+  a32=(a32*a18);
+  a31=(a31+a32);
+  a36=(a36*a17);
+  a36=(a36*a37);
+  a31=(a31+a36);
+  a36=2.;
+  a36=(a36*a13);
+  a36=(a36*a11);
+  a32=(a36*a02);
+  a32=(a32*a33);
+  a32=(a32*a28);
+  a32=(a32*a17);
+  a32=(a32*a14);
+  a31=(a31+a32);
+  a32=(a04*a31);
+  a39=(a39-a32);
+  a25=(a25/a23);
+  a32=(a06*a26);
+  a32=(a32*a01);
+  a32=(a32*a08);
+  a18=arg[1]? arg[1][6] : 0;
+  a29=(a13*a18);
+  a29=(a29*a34);
+  a29=(a29*a15);
+  a32=(a32-a29);
+  a29=(a11*a26);
+  a29=(a29*a02);
+  a29=(a29*a17);
+  a32=(a32-a29);
+  a26=(a26*a19);
+  a26=(a26*a02);
+  a26=(a26*a08);
+  a32=(a32+a26);
+  a26=casadi_sq(a11);
+  a13=(a13*a26);
+  a13=(a13*a02);
+  a13=(a13*a34);
+  a13=(a13*a15);
+  a32=(a32-a13);
+  a09=(a09*a19);
+  a09=(a09*a02);
+  a09=(a09*a34);
+  a09=(a09*a15);
+  a15=cos(a16);
+  a09=(a09*a15);
+  a32=(a32+a09);
+  a35=(a35*a19);
+  a35=(a35*a02);
+  a35=(a35*a34);
+  a16=sin(a16);
+  a35=(a35*a16);
+  a35=(a35*a37);
+  a32=(a32+a35);
+  a36=(a36*a19);
+  a36=(a36*a02);
+  a36=(a36*a33);
+  a36=(a36*a28);
+  a36=(a36*a16);
+  a36=(a36*a14);
+  a32=(a32+a36);
+  a36=(a25*a32);
+  a39=(a39+a36);
+  a36=(a10*a21);
+  a14=arg[1]? arg[1][5] : 0;
+  a14=(a14+a18);
+  a06=casadi_sq(a06);
+  a06=(a06*a01);
+  a14=(a14+a06);
+  a26=(a26*a02);
+  a14=(a14+a26);
+  a26=casadi_sq(a19);
+  a26=(a26*a02);
+  a14=(a14+a26);
+  a38=(a38*a11);
+  a38=(a38*a19);
+  a38=(a38*a02);
+  a38=(a38*a15);
+  a14=(a14+a38);
+  a38=(a14*a24);
+  a36=(a36+a38);
+  a38=(a36/a05);
+  a22=(a22/a23);
+  a15=(a38*a22);
+  a02=(a36*a21);
+  a10=(a10-a02);
+  a02=(a10*a04);
+  a15=(a15+a02);
+  a07=(a07*a08);
+  a12=(a12*a17);
+  a07=(a07-a12);
+  a20=(a20*a08);
+  a07=(a07+a20);
+  a20=(a07*a00);
+  a15=(a15-a20);
+  a36=(a36*a24);
+  a14=(a14-a36);
+  a36=(a14*a25);
+  a15=(a15-a36);
+  a36=(a15*a04);
+  a10=(a10-a36);
+  a36=(a15*a22);
+  a36=(a36-a38);
+  a38=(a07*a24);
+  a05=(a38/a05);
+  a20=(a05*a22);
+  a21=(a38*a21);
+  a08=(a21*a04);
+  a20=(a20-a08);
+  a08=(a03*a00);
+  a20=(a20-a08);
+  a38=(a38*a24);
+  a38=(a07-a38);
+  a24=(a38*a25);
+  a20=(a20-a24);
+  a22=(a20*a22);
+  a22=(a22-a05);
+  a05=casadi_sq(a22);
+  a04=(a20*a04);
+  a21=(a21+a04);
+  a04=casadi_sq(a21);
+  a05=(a05+a04);
+  a04=(a20*a00);
+  a03=(a03+a04);
+  a04=casadi_sq(a03);
+  a05=(a05+a04);
+  a04=(a20*a25);
+  a38=(a38+a04);
+  a04=casadi_sq(a38);
+  a05=(a05+a04);
+  a05=sqrt(a05);
+  a22=(a22/a05);
+  a04=(a36*a22);
+  a21=(a21/a05);
+  a24=(a10*a21);
+  a04=(a04-a24);
+  a00=(a15*a00);
+  a07=(a07+a00);
+  a03=(a03/a05);
+  a00=(a07*a03);
+  a04=(a04+a00);
+  a25=(a15*a25);
+  a14=(a14+a25);
+  a38=(a38/a05);
+  a25=(a14*a38);
+  a04=(a04+a25);
+  a25=(a04*a21);
+  a10=(a10+a25);
+  a22=(a04*a22);
+  a36=(a36-a22);
+  a36=casadi_sq(a36);
+  a22=casadi_sq(a10);
+  a36=(a36+a22);
+  a22=(a04*a03);
+  a07=(a07-a22);
+  a22=casadi_sq(a07);
+  a36=(a36+a22);
+  a22=(a04*a38);
+  a14=(a14-a22);
+  a22=casadi_sq(a14);
+  a36=(a36+a22);
+  a36=sqrt(a36);
+  a10=(a10/a36);
+  a10=(a10*a31);
+  a07=(a07/a36);
+  a07=(a07*a27);
+  a10=(a10+a07);
+  a14=(a14/a36);
+  a14=(a14*a32);
+  a10=(a10+a14);
+  a10=(a10/a36);
+  a15=(a15*a10);
+  a39=(a39+a15);
+  a21=(a21*a31);
+  a03=(a03*a27);
+  a21=(a21-a03);
+  a38=(a38*a32);
+  a21=(a21-a38);
+  a04=(a04*a10);
+  a21=(a21+a04);
+  a21=(a21/a05);
+  a20=(a20*a21);
+  a39=(a39-a20);
+  a39=(a39/a23);
+  a39=(-a39);
+  if (res[0]!=0) res[0][0]=a39;
+  if (res[0]!=0) res[0][1]=a21;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f46(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_alloc_mem(void) {
@@ -8721,7 +9659,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -8743,7 +9681,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_work_bytes(
 }
 
 /* dsac_guard_stance_slip_neg_reverses_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -8755,7 +9693,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f47(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -8842,7 +9780,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_work_bytes(casa
 }
 
 /* dsac_guard_stance_slip_neg_sticks:(x[7],p[12])->(g) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8853,7 +9791,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f48(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_alloc_mem(void) {
@@ -8940,7 +9878,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_work_bytes(casadi_int
 }
 
 /* dsac_guard_stance_slip_neg_sticks_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9109,7 +10047,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f46(arg, res, iw, w, mem);
+  return casadi_f49(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_alloc_mem(void) {
@@ -9196,7 +10134,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_work_bytes(ca
 }
 
 /* dsac_guard_stance_slip_neg_sticks_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -9208,7 +10146,7 @@ static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f47(arg, res, iw, w, mem);
+  return casadi_f50(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -9295,7 +10233,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_work_bytes(casadi
 }
 
 /* dsac_guard_stance_slip_neg_stops_inconsistently:(x[7],p[12])->(g) */
-static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9306,7 +10244,7 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f48(arg, res, iw, w, mem);
+  return casadi_f51(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_alloc_mem(void) {
@@ -9393,13 +10331,13 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_work_by
 }
 
 /* dsac_guard_stance_slip_neg_stops_inconsistently_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31;
   a00=arg[1]? arg[1][3] : 0;
   a01=arg[1]? arg[1][0] : 0;
   a02=(a00*a01);
@@ -9494,54 +10432,54 @@ static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a00*a07);
   a00=(a00*a25);
   a28=(a28+a00);
-  a18=(a18/a28);
-  a05=(a05*a18);
-  a28=casadi_sq(a29);
-  a00=(a08*a28);
-  a25=(a00*a13);
-  a15=(a02*a28);
-  a19=(a15*a03);
-  a25=(a25-a19);
-  a28=(a16*a28);
-  a19=(a28*a03);
-  a25=(a25-a19);
+  a00=(a18/a28);
+  a25=(a05*a00);
+  a15=casadi_sq(a29);
+  a19=(a08*a15);
+  a12=(a19*a13);
+  a30=(a02*a15);
+  a31=(a30*a03);
+  a12=(a12-a31);
+  a15=(a16*a15);
+  a31=(a15*a03);
+  a12=(a12-a31);
   a23=(a23*a07);
   a23=(a23*a22);
   a23=(a23*a11);
   a11=(a23*a14);
-  a25=(a25+a11);
+  a12=(a12+a11);
   a24=(a24*a07);
   a24=(a24*a22);
   a22=(a24*a13);
   a22=(a22*a27);
-  a25=(a25+a22);
+  a12=(a12+a22);
   a26=(a26*a07);
   a26=(a26*a21);
   a26=(a26*a29);
   a26=(a26*a13);
   a26=(a26*a10);
-  a25=(a25+a26);
-  a05=(a05-a25);
+  a12=(a12+a26);
+  a25=(a25-a12);
   a02=(a02*a03);
   a08=(a08*a13);
   a02=(a02-a08);
   a16=(a16*a03);
   a02=(a02+a16);
-  a02=(a02*a18);
-  a01=(a17*a01);
+  a00=(a02*a00);
+  a16=(a17*a01);
   a17=(a17*a07);
-  a01=(a01+a17);
+  a16=(a16+a17);
+  a30=(a30*a04);
+  a16=(a16+a30);
+  a19=(a19*a14);
+  a16=(a16-a19);
   a15=(a15*a04);
-  a01=(a01+a15);
-  a00=(a00*a14);
-  a01=(a01-a00);
-  a28=(a28*a04);
-  a01=(a01+a28);
+  a16=(a16+a15);
   a23=(a23*a13);
-  a01=(a01+a23);
+  a16=(a16+a23);
   a24=(a24*a27);
   a24=(a24*a14);
-  a01=(a01-a24);
+  a16=(a16-a24);
   a20=(a20*a09);
   a20=(a20*a06);
   a20=(a20*a07);
@@ -9549,22 +10487,155 @@ static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a20*a29);
   a20=(a20*a10);
   a20=(a20*a14);
-  a01=(a01+a20);
+  a16=(a16+a20);
+  a00=(a00-a16);
+  a20=arg[1]? arg[1][11] : 0;
+  a00=(a00/a20);
+  a14=(a25+a00);
+  a14=(-a14);
+  a00=(a00-a25);
+  a14=casadi_fmin(a14,a00);
+  a14=(-a14);
+  if (res[0]!=0) res[0][0]=a14;
+  a14=1.;
+  a01=(a01+a07);
+  a07=casadi_sq(a01);
+  a07=(a14+a07);
+  a00=casadi_sq(a05);
+  a07=(a07+a00);
+  a07=sqrt(a07);
+  a00=(a05/a07);
+  a25=(a02*a00);
+  a10=(a01/a07);
+  a29=(a25*a10);
+  a21=(a25/a07);
+  a06=(a10/a07);
+  a09=casadi_sq(a06);
+  a24=casadi_sq(a10);
+  a14=(a14-a24);
+  a24=casadi_sq(a14);
+  a09=(a09+a24);
+  a24=casadi_sq(a20);
+  a09=(a09+a24);
+  a24=(a10*a00);
+  a27=casadi_sq(a24);
+  a09=(a09+a27);
+  a09=sqrt(a09);
+  a06=(a06/a09);
+  a27=(a21*a06);
+  a14=(a14/a09);
+  a23=(a29*a14);
+  a27=(a27-a23);
+  a20=(a20/a09);
+  a23=(a01*a20);
+  a27=(a27-a23);
+  a25=(a25*a00);
+  a25=(a02-a25);
+  a24=(a24/a09);
+  a23=(a25*a24);
+  a27=(a27-a23);
+  a23=(a27*a14);
+  a29=(a29+a23);
+  a23=(a27*a06);
+  a23=(a23-a21);
+  a21=casadi_sq(a23);
+  a13=casadi_sq(a29);
+  a21=(a21+a13);
+  a13=(a27*a20);
+  a01=(a01+a13);
+  a13=casadi_sq(a01);
+  a21=(a21+a13);
+  a13=(a27*a24);
+  a25=(a25+a13);
+  a13=casadi_sq(a25);
+  a21=(a21+a13);
+  a21=sqrt(a21);
+  a29=(a29/a21);
+  a13=(a29*a12);
+  a01=(a01/a21);
+  a15=(a01*a16);
+  a13=(a13-a15);
+  a25=(a25/a21);
+  a15=(a25*a18);
+  a13=(a13-a15);
+  a15=(a05*a10);
+  a04=(a28*a00);
+  a15=(a15+a04);
+  a07=(a15/a07);
+  a04=(a07*a06);
+  a10=(a15*a10);
+  a05=(a05-a10);
+  a10=(a05*a14);
+  a04=(a04+a10);
+  a10=(a02*a20);
+  a04=(a04-a10);
+  a15=(a15*a00);
+  a28=(a28-a15);
+  a15=(a28*a24);
+  a04=(a04-a15);
+  a06=(a04*a06);
+  a06=(a06-a07);
+  a23=(a23/a21);
+  a07=(a06*a23);
+  a15=(a04*a14);
+  a05=(a05-a15);
+  a15=(a05*a29);
+  a07=(a07-a15);
+  a15=(a04*a20);
+  a02=(a02+a15);
+  a15=(a02*a01);
+  a07=(a07+a15);
+  a15=(a04*a24);
+  a28=(a28+a15);
+  a15=(a28*a25);
+  a07=(a07+a15);
+  a29=(a07*a29);
+  a05=(a05+a29);
+  a23=(a07*a23);
+  a06=(a06-a23);
+  a06=casadi_sq(a06);
+  a23=casadi_sq(a05);
+  a06=(a06+a23);
+  a01=(a07*a01);
   a02=(a02-a01);
-  a01=arg[1]? arg[1][11] : 0;
-  a02=(a02/a01);
-  a01=(a05+a02);
-  a01=(-a01);
-  a02=(a02-a05);
-  a02=casadi_fmin(a01,a02);
-  a02=(-a02);
-  if (res[0]!=0) res[0][0]=a02;
-  if (res[0]!=0) res[0][1]=a01;
+  a01=casadi_sq(a02);
+  a06=(a06+a01);
+  a25=(a07*a25);
+  a28=(a28-a25);
+  a25=casadi_sq(a28);
+  a06=(a06+a25);
+  a06=sqrt(a06);
+  a05=(a05/a06);
+  a05=(a05*a12);
+  a02=(a02/a06);
+  a02=(a02*a16);
+  a05=(a05+a02);
+  a28=(a28/a06);
+  a28=(a28*a18);
+  a05=(a05+a28);
+  a05=(a05/a06);
+  a07=(a07*a05);
+  a13=(a13+a07);
+  a13=(a13/a21);
+  a20=(a20*a16);
+  a14=(a14*a12);
+  a20=(a20-a14);
+  a24=(a24*a18);
+  a20=(a20+a24);
+  a04=(a04*a05);
+  a20=(a20+a04);
+  a27=(a27*a13);
+  a20=(a20-a27);
+  a20=(a20/a09);
+  a20=(-a20);
+  a13=casadi_fmin(a13,a20);
+  a13=(-a13);
+  if (res[0]!=0) res[0][1]=a13;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f49(arg, res, iw, w, mem);
+  return casadi_f52(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled_alloc_mem(void) {
@@ -9651,7 +10722,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled
 }
 
 /* dsac_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -9663,7 +10734,7 @@ static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f50(arg, res, iw, w, mem);
+  return casadi_f53(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
@@ -9750,7 +10821,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_wor
 }
 
 /* dsac_guard_stance_slip_pos_begins:(x[7],p[12])->(g) */
-static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9916,7 +10987,7 @@ static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f51(arg, res, iw, w, mem);
+  return casadi_f54(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_alloc_mem(void) {
@@ -10002,20 +11073,81 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins_enabled:(x[7],p[12])->(conditions) */
-static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins_enabled:(x[7],p[12])->(conditions[2]) */
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0;
-  a0=arg[1]? arg[1][11] : 0;
-  a0=(1./a0);
-  if (res[0]!=0) res[0][0]=a0;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=(1./a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a10=sin(a10);
+  a09=(a09*a10);
+  a10=cos(a09);
+  a08=(a08*a10);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a08=sin(a01);
+  a10=(a05*a08);
+  a06=(a06*a02);
+  a09=(a01+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a10=(a10-a11);
+  a07=(a07*a02);
+  a08=(a07*a08);
+  a10=(a10+a08);
+  a08=casadi_sq(a10);
+  a04=(a04-a08);
+  a08=(a03*a04);
+  a01=cos(a01);
+  a05=(a05*a01);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a03=(a03*a05);
+  a03=(a05*a03);
+  a08=(a08-a03);
+  a04=(a04/a08);
+  a05=(a05*a10);
+  a05=(a05/a08);
+  a05=(a05*a00);
+  a04=(a04-a05);
+  if (res[0]!=0) res[0][1]=a04;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f52(arg, res, iw, w, mem);
+  return casadi_f55(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_alloc_mem(void) {
@@ -10080,7 +11212,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -10102,7 +11234,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_work_bytes(ca
 }
 
 /* dsac_guard_stance_slip_pos_begins_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
-static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10346,7 +11478,7 @@ static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f53(arg, res, iw, w, mem);
+  return casadi_f56(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -10432,106 +11564,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses:(x[7],p[12])->(g) */
-static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)iw;
-  (void)w;
-  (void)mem;
-  casadi_real a0;
-  a0=arg[0]? arg[0][4] : 0;
-  if (res[0]!=0) res[0][0]=a0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f54(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_alloc_mem(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_init_mem(int mem) {
-  (void)mem;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_free_mem(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_reverses_n_in(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_reverses_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_reverses_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_reverses_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "x";
-    case 1: return "p";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_reverses_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "g";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s5;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
-/* dsac_guard_stance_slip_pos_reverses_enabled:(x[7],p[12])->(conditions) */
-static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve:(x[7],p[12])->(g) */
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10691,13 +11725,983 @@ static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a02=(a02-a01);
   a01=arg[1]? arg[1][11] : 0;
   a02=(a02/a01);
-  a05=(a05-a02);
+  a05=(a05+a02);
   if (res[0]!=0) res[0][0]=a05;
   return 0;
 }
 
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f57(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_painleve_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_painleve_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_painleve_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_painleve_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_painleve_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_painleve_enabled:(x[7],p[12])->(conditions[2]) */
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=(1./a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a10=sin(a10);
+  a09=(a09*a10);
+  a10=cos(a09);
+  a08=(a08*a10);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a08=sin(a01);
+  a10=(a05*a08);
+  a06=(a06*a02);
+  a09=(a01+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a10=(a10-a11);
+  a07=(a07*a02);
+  a08=(a07*a08);
+  a10=(a10+a08);
+  a08=casadi_sq(a10);
+  a04=(a04-a08);
+  a08=(a03*a04);
+  a01=cos(a01);
+  a05=(a05*a01);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a03=(a03*a05);
+  a03=(a05*a03);
+  a08=(a08-a03);
+  a04=(a04/a08);
+  a05=(a05*a10);
+  a05=(a05/a08);
+  a05=(a05*a00);
+  a04=(a04-a05);
+  a04=(-a04);
+  if (res[0]!=0) res[0][1]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f58(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_painleve_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_painleve_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_painleve_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_painleve_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_painleve_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_painleve_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=cos(a00);
+  a02=arg[1]? arg[1][2] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02*a03);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=arg[1]? arg[1][8] : 0;
+  a07=(a05*a06);
+  a08=arg[1]? arg[1][0] : 0;
+  a07=(a07*a08);
+  a09=sin(a00);
+  a10=(a07*a09);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[1]? arg[1][6] : 0;
+  a13=(a11*a12);
+  a14=arg[1]? arg[1][9] : 0;
+  a15=casadi_sq(a14);
+  a13=(a13*a15);
+  a16=arg[0]? arg[0][6] : 0;
+  a17=sin(a16);
+  a18=(a13*a17);
+  a10=(a10-a18);
+  a18=arg[1]? arg[1][4] : 0;
+  a19=(a18*a06);
+  a19=(a19*a03);
+  a20=(a11*a17);
+  a00=(a00+a20);
+  a21=sin(a00);
+  a22=(a19*a21);
+  a10=(a10-a22);
+  a06=(a06*a02);
+  a06=(a06*a03);
+  a22=(a06*a09);
+  a10=(a10+a22);
+  a22=casadi_sq(a18);
+  a23=(a11*a22);
+  a23=(a23*a03);
+  a23=(a23*a15);
+  a24=(a23*a17);
+  a10=(a10-a24);
+  a24=(a11*a18);
+  a25=(a24*a02);
+  a25=(a25*a03);
+  a25=(a25*a15);
+  a26=(a25*a17);
+  a27=cos(a20);
+  a28=(a26*a27);
+  a10=(a10+a28);
+  a28=casadi_sq(a11);
+  a28=(a28*a18);
+  a29=(a28*a02);
+  a29=(a29*a03);
+  a29=(a29*a15);
+  a20=sin(a20);
+  a30=(a29*a20);
+  a16=cos(a16);
+  a31=casadi_sq(a16);
+  a32=(a30*a31);
+  a10=(a10+a32);
+  a32=2.;
+  a32=(a32*a11);
+  a32=(a32*a18);
+  a33=(a32*a02);
+  a33=(a33*a03);
+  a33=(a33*a14);
+  a34=arg[0]? arg[0][5] : 0;
+  a35=(a33*a34);
+  a36=(a35*a20);
+  a37=(a36*a16);
+  a10=(a10+a37);
+  a37=arg[1]? arg[1][5] : 0;
+  a37=(a37+a12);
+  a12=casadi_sq(a05);
+  a12=(a12*a08);
+  a37=(a37+a12);
+  a22=(a22*a03);
+  a37=(a37+a22);
+  a22=casadi_sq(a02);
+  a22=(a22*a03);
+  a37=(a37+a22);
+  a22=-2.;
+  a12=(a22*a18);
+  a12=(a12*a02);
+  a12=(a12*a03);
+  a02=(a12*a27);
+  a37=(a37+a02);
+  a10=(a10/a37);
+  a02=arg[1]? arg[1][11] : 0;
+  a38=(a10/a02);
+  a39=(a04*a38);
+  a05=(a05*a08);
+  a08=(a05*a38);
+  a39=(a39+a08);
+  a08=casadi_sq(a34);
+  a40=(a04*a08);
+  a39=(a39+a40);
+  a41=(a05*a08);
+  a39=(a39+a41);
+  a42=(a05*a09);
+  a43=(a18*a03);
+  a44=(a43*a21);
+  a45=(a42-a44);
+  a46=(a04*a09);
+  a45=(a45+a46);
+  a45=(a45/a02);
+  a47=(a05*a01);
+  a00=cos(a00);
+  a48=(a43*a00);
+  a47=(a47-a48);
+  a48=(a04*a01);
+  a47=(a47+a48);
+  a45=(a45+a47);
+  a47=(a45/a37);
+  a06=(a06*a47);
+  a39=(a39+a06);
+  a07=(a07*a47);
+  a39=(a39+a07);
+  a39=(a01*a39);
+  a24=(a24*a03);
+  a24=(a24*a15);
+  a07=(a24*a17);
+  a06=(a07/a02);
+  a38=(a43*a38);
+  a06=(a06+a38);
+  a32=(a32*a03);
+  a32=(a32*a14);
+  a38=(a32*a34);
+  a48=(a38*a16);
+  a06=(a06+a48);
+  a28=(a28*a03);
+  a28=(a28*a15);
+  a15=(a28*a31);
+  a06=(a06+a15);
+  a08=(a43*a08);
+  a06=(a06+a08);
+  a19=(a19*a47);
+  a06=(a06+a19);
+  a06=(a00*a06);
+  a15=(a15/a02);
+  a22=(a22*a11);
+  a22=(a22*a18);
+  a22=(a22*a03);
+  a22=(a22*a14);
+  a14=(a22*a34);
+  a03=(a14*a16);
+  a03=(a03/a02);
+  a15=(a15-a03);
+  a08=(a08/a02);
+  a15=(a15+a08);
+  a15=(a15-a07);
+  a07=(a43*a10);
+  a15=(a15-a07);
+  a15=(a21*a15);
+  a06=(a06+a15);
+  a39=(a39-a06);
+  a15=(a04*a10);
+  a40=(a40/a02);
+  a41=(a41/a02);
+  a40=(a40+a41);
+  a15=(a15-a40);
+  a40=(a05*a10);
+  a15=(a15+a40);
+  a09=(a09*a15);
+  a39=(a39-a09);
+  if (res[0]!=0) res[0][0]=a39;
+  a34=(a34+a34);
+  a39=(a00/a02);
+  a43=(a43*a39);
+  a01=(a01/a02);
+  a04=(a04*a01);
+  a43=(a43-a04);
+  a05=(a05*a01);
+  a43=(a43-a05);
+  a43=(a43+a46);
+  a43=(a43+a42);
+  a43=(a43-a44);
+  a34=(a34*a43);
+  a43=(a16*a39);
+  a22=(a22*a43);
+  a43=(a21*a16);
+  a32=(a32*a43);
+  a22=(a22+a32);
+  a34=(a34-a22);
+  a22=(a16*a47);
+  a32=(a20*a22);
+  a33=(a33*a32);
+  a34=(a34+a33);
+  if (res[0]!=0) res[0][1]=a34;
+  a34=(a27*a47);
+  a25=(a25*a34);
+  a02=(a21/a02);
+  a02=(a24*a02);
+  a24=(a24*a00);
+  a02=(a02+a24);
+  a25=(a25-a02);
+  a23=(a23*a47);
+  a25=(a25-a23);
+  a13=(a13*a47);
+  a25=(a25-a13);
+  a35=(a35*a22);
+  a31=(a31*a47);
+  a29=(a29*a31);
+  a35=(a35+a29);
+  a27=(a27*a35);
+  a26=(a26*a47);
+  a10=(a10/a37);
+  a10=(a10*a45);
+  a12=(a12*a10);
+  a26=(a26-a12);
+  a20=(a20*a26);
+  a27=(a27-a20);
+  a27=(a27-a06);
+  a11=(a11*a27);
+  a25=(a25+a11);
+  a25=(a16*a25);
+  a36=(a36*a47);
+  a14=(a14*a39);
+  a38=(a38*a21);
+  a14=(a14+a38);
+  a36=(a36-a14);
+  a16=(a16+a16);
+  a39=(a28*a39);
+  a28=(a28*a21);
+  a39=(a39-a28);
+  a30=(a30*a47);
+  a39=(a39+a30);
+  a16=(a16*a39);
+  a36=(a36+a16);
+  a17=(a17*a36);
+  a25=(a25-a17);
+  if (res[0]!=0) res[0][2]=a25;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f59(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_painleve_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_painleve_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_painleve_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_painleve_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_painleve_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_reverses:(x[7],p[12])->(g) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f60(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_reverses_enabled:(x[7],p[12])->(conditions[2]) */
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00+a01);
+  a03=1.;
+  a04=casadi_sq(a02);
+  a04=(a03+a04);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=(a05*a00);
+  a07=arg[0]? arg[0][2] : 0;
+  a08=cos(a07);
+  a09=(a06*a08);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=(a10*a01);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a14=sin(a13);
+  a15=(a12*a14);
+  a16=(a07+a15);
+  a17=cos(a16);
+  a18=(a11*a17);
+  a09=(a09-a18);
+  a18=arg[1]? arg[1][2] : 0;
+  a19=(a18*a01);
+  a20=(a19*a08);
+  a09=(a09+a20);
+  a20=casadi_sq(a09);
+  a04=(a04+a20);
+  a04=sqrt(a04);
+  a20=(a02/a04);
+  a21=(a09/a04);
+  a22=(a20*a21);
+  a23=(a20/a04);
+  a24=casadi_sq(a23);
+  a25=casadi_sq(a20);
+  a03=(a03-a25);
+  a25=casadi_sq(a03);
+  a24=(a24+a25);
+  a25=arg[1]? arg[1][11] : 0;
+  a26=casadi_sq(a25);
+  a24=(a24+a26);
+  a26=casadi_sq(a22);
+  a24=(a24+a26);
+  a24=sqrt(a24);
+  a22=(a22/a24);
+  a26=arg[1]? arg[1][8] : 0;
+  a27=(a05*a26);
+  a27=(a27*a00);
+  a07=sin(a07);
+  a27=(a27*a07);
+  a28=arg[1]? arg[1][6] : 0;
+  a29=(a12*a28);
+  a30=arg[1]? arg[1][9] : 0;
+  a31=casadi_sq(a30);
+  a29=(a29*a31);
+  a29=(a29*a14);
+  a27=(a27-a29);
+  a29=(a10*a26);
+  a29=(a29*a01);
+  a16=sin(a16);
+  a29=(a29*a16);
+  a27=(a27-a29);
+  a29=(a26*a18);
+  a29=(a29*a01);
+  a29=(a29*a07);
+  a27=(a27+a29);
+  a29=casadi_sq(a10);
+  a32=(a12*a29);
+  a32=(a32*a01);
+  a32=(a32*a31);
+  a32=(a32*a14);
+  a27=(a27-a32);
+  a32=(a12*a10);
+  a33=(a32*a18);
+  a33=(a33*a01);
+  a33=(a33*a31);
+  a33=(a33*a14);
+  a34=cos(a15);
+  a33=(a33*a34);
+  a27=(a27+a33);
+  a33=casadi_sq(a12);
+  a33=(a33*a10);
+  a35=(a33*a18);
+  a35=(a35*a01);
+  a35=(a35*a31);
+  a15=sin(a15);
+  a35=(a35*a15);
+  a13=cos(a13);
+  a36=casadi_sq(a13);
+  a35=(a35*a36);
+  a27=(a27+a35);
+  a35=2.;
+  a35=(a35*a12);
+  a35=(a35*a10);
+  a37=(a35*a18);
+  a37=(a37*a01);
+  a37=(a37*a30);
+  a38=arg[0]? arg[0][5] : 0;
+  a37=(a37*a38);
+  a37=(a37*a15);
+  a37=(a37*a13);
+  a27=(a27+a37);
+  a37=(a22*a27);
+  a03=(a03/a24);
+  a15=casadi_sq(a38);
+  a39=(a11*a15);
+  a40=(a39*a16);
+  a41=(a06*a15);
+  a42=(a41*a07);
+  a40=(a40-a42);
+  a15=(a19*a15);
+  a42=(a15*a07);
+  a40=(a40-a42);
+  a32=(a32*a01);
+  a32=(a32*a31);
+  a32=(a32*a14);
+  a14=(a32*a17);
+  a40=(a40+a14);
+  a33=(a33*a01);
+  a33=(a33*a31);
+  a31=(a33*a16);
+  a31=(a31*a36);
+  a40=(a40+a31);
+  a35=(a35*a01);
+  a35=(a35*a30);
+  a35=(a35*a38);
+  a35=(a35*a16);
+  a35=(a35*a13);
+  a40=(a40+a35);
+  a35=(a03*a40);
+  a25=(a25/a24);
+  a31=(a26*a00);
+  a26=(a26*a01);
+  a31=(a31+a26);
+  a41=(a41*a08);
+  a31=(a31+a41);
+  a39=(a39*a17);
+  a31=(a31-a39);
+  a15=(a15*a08);
+  a31=(a31+a15);
+  a32=(a32*a16);
+  a31=(a31+a32);
+  a33=(a33*a36);
+  a33=(a33*a17);
+  a31=(a31-a33);
+  a33=-2.;
+  a12=(a33*a12);
+  a12=(a12*a10);
+  a12=(a12*a01);
+  a12=(a12*a30);
+  a12=(a12*a38);
+  a12=(a12*a13);
+  a12=(a12*a17);
+  a31=(a31+a12);
+  a12=(a25*a31);
+  a35=(a35+a12);
+  a37=(a37-a35);
+  a35=(a09*a20);
+  a12=arg[1]? arg[1][5] : 0;
+  a12=(a12+a28);
+  a05=casadi_sq(a05);
+  a05=(a05*a00);
+  a12=(a12+a05);
+  a29=(a29*a01);
+  a12=(a12+a29);
+  a29=casadi_sq(a18);
+  a29=(a29*a01);
+  a12=(a12+a29);
+  a33=(a33*a10);
+  a33=(a33*a18);
+  a33=(a33*a01);
+  a33=(a33*a34);
+  a12=(a12+a33);
+  a33=(a12*a21);
+  a35=(a35+a33);
+  a33=(a35/a04);
+  a23=(a23/a24);
+  a34=(a33*a23);
+  a01=(a35*a20);
+  a09=(a09-a01);
+  a01=(a09*a03);
+  a34=(a34+a01);
+  a06=(a06*a07);
+  a11=(a11*a16);
+  a06=(a06-a11);
+  a19=(a19*a07);
+  a06=(a06+a19);
+  a19=(a06*a25);
+  a34=(a34+a19);
+  a35=(a35*a21);
+  a12=(a12-a35);
+  a35=(a12*a22);
+  a34=(a34-a35);
+  a35=(a34*a03);
+  a09=(a09-a35);
+  a35=(a34*a23);
+  a35=(a35-a33);
+  a33=(a06*a21);
+  a04=(a33/a04);
+  a19=(a04*a23);
+  a20=(a33*a20);
+  a07=(a20*a03);
+  a19=(a19-a07);
+  a07=(a02*a25);
+  a19=(a19+a07);
+  a33=(a33*a21);
+  a33=(a06-a33);
+  a21=(a33*a22);
+  a19=(a19-a21);
+  a23=(a19*a23);
+  a23=(a23-a04);
+  a04=casadi_sq(a23);
+  a03=(a19*a03);
+  a20=(a20+a03);
+  a03=casadi_sq(a20);
+  a04=(a04+a03);
+  a03=(a19*a25);
+  a02=(a02-a03);
+  a03=casadi_sq(a02);
+  a04=(a04+a03);
+  a03=(a19*a22);
+  a33=(a33+a03);
+  a03=casadi_sq(a33);
+  a04=(a04+a03);
+  a04=sqrt(a04);
+  a23=(a23/a04);
+  a03=(a35*a23);
+  a20=(a20/a04);
+  a21=(a09*a20);
+  a03=(a03-a21);
+  a25=(a34*a25);
+  a06=(a06-a25);
+  a02=(a02/a04);
+  a25=(a06*a02);
+  a03=(a03+a25);
+  a22=(a34*a22);
+  a12=(a12+a22);
+  a33=(a33/a04);
+  a22=(a12*a33);
+  a03=(a03+a22);
+  a22=(a03*a20);
+  a09=(a09+a22);
+  a23=(a03*a23);
+  a35=(a35-a23);
+  a35=casadi_sq(a35);
+  a23=casadi_sq(a09);
+  a35=(a35+a23);
+  a23=(a03*a02);
+  a06=(a06-a23);
+  a23=casadi_sq(a06);
+  a35=(a35+a23);
+  a23=(a03*a33);
+  a12=(a12-a23);
+  a23=casadi_sq(a12);
+  a35=(a35+a23);
+  a35=sqrt(a35);
+  a09=(a09/a35);
+  a09=(a09*a40);
+  a06=(a06/a35);
+  a06=(a06*a31);
+  a09=(a09+a06);
+  a12=(a12/a35);
+  a12=(a12*a27);
+  a09=(a09+a12);
+  a09=(a09/a35);
+  a34=(a34*a09);
+  a37=(a37+a34);
+  a20=(a20*a40);
+  a02=(a02*a31);
+  a20=(a20-a02);
+  a33=(a33*a27);
+  a20=(a20-a33);
+  a03=(a03*a09);
+  a20=(a20+a03);
+  a20=(a20/a04);
+  a19=(a19*a20);
+  a37=(a37-a19);
+  a37=(a37/a24);
+  a37=(-a37);
+  if (res[0]!=0) res[0][0]=a37;
+  a20=(-a20);
+  if (res[0]!=0) res[0][1]=a20;
+  return 0;
+}
+
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f55(arg, res, iw, w, mem);
+  return casadi_f61(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_alloc_mem(void) {
@@ -10762,7 +12766,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -10784,7 +12788,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_work_bytes(
 }
 
 /* dsac_guard_stance_slip_pos_reverses_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -10796,7 +12800,7 @@ static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f56(arg, res, iw, w, mem);
+  return casadi_f62(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -10883,7 +12887,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_work_bytes(casa
 }
 
 /* dsac_guard_stance_slip_pos_sticks:(x[7],p[12])->(g) */
-static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10894,7 +12898,7 @@ static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f57(arg, res, iw, w, mem);
+  return casadi_f63(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_alloc_mem(void) {
@@ -10981,7 +12985,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_work_bytes(casadi_int
 }
 
 /* dsac_guard_stance_slip_pos_sticks_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11150,7 +13154,7 @@ static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f58(arg, res, iw, w, mem);
+  return casadi_f64(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_alloc_mem(void) {
@@ -11237,7 +13241,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_work_bytes(ca
 }
 
 /* dsac_guard_stance_slip_pos_sticks_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -11249,7 +13253,7 @@ static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f59(arg, res, iw, w, mem);
+  return casadi_f65(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -11336,7 +13340,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_work_bytes(casadi
 }
 
 /* dsac_guard_stance_slip_pos_stops_inconsistently:(x[7],p[12])->(g) */
-static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11347,7 +13351,7 @@ static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f60(arg, res, iw, w, mem);
+  return casadi_f66(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_alloc_mem(void) {
@@ -11434,13 +13438,13 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_work_by
 }
 
 /* dsac_guard_stance_slip_pos_stops_inconsistently_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31;
   a00=arg[1]? arg[1][3] : 0;
   a01=arg[1]? arg[1][0] : 0;
   a02=(a00*a01);
@@ -11535,54 +13539,54 @@ static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a00*a07);
   a00=(a00*a25);
   a28=(a28+a00);
-  a18=(a18/a28);
-  a05=(a05*a18);
-  a28=casadi_sq(a29);
-  a00=(a08*a28);
-  a25=(a00*a13);
-  a15=(a02*a28);
-  a19=(a15*a03);
-  a25=(a25-a19);
-  a28=(a16*a28);
-  a19=(a28*a03);
-  a25=(a25-a19);
+  a00=(a18/a28);
+  a25=(a05*a00);
+  a15=casadi_sq(a29);
+  a19=(a08*a15);
+  a12=(a19*a13);
+  a30=(a02*a15);
+  a31=(a30*a03);
+  a12=(a12-a31);
+  a15=(a16*a15);
+  a31=(a15*a03);
+  a12=(a12-a31);
   a23=(a23*a07);
   a23=(a23*a22);
   a23=(a23*a11);
   a11=(a23*a14);
-  a25=(a25+a11);
+  a12=(a12+a11);
   a24=(a24*a07);
   a24=(a24*a22);
   a22=(a24*a13);
   a22=(a22*a27);
-  a25=(a25+a22);
+  a12=(a12+a22);
   a26=(a26*a07);
   a26=(a26*a21);
   a26=(a26*a29);
   a26=(a26*a13);
   a26=(a26*a10);
-  a25=(a25+a26);
-  a05=(a05-a25);
+  a12=(a12+a26);
+  a25=(a25-a12);
   a02=(a02*a03);
   a08=(a08*a13);
   a02=(a02-a08);
   a16=(a16*a03);
   a02=(a02+a16);
-  a02=(a02*a18);
-  a01=(a17*a01);
+  a00=(a02*a00);
+  a16=(a17*a01);
   a17=(a17*a07);
-  a01=(a01+a17);
+  a16=(a16+a17);
+  a30=(a30*a04);
+  a16=(a16+a30);
+  a19=(a19*a14);
+  a16=(a16-a19);
   a15=(a15*a04);
-  a01=(a01+a15);
-  a00=(a00*a14);
-  a01=(a01-a00);
-  a28=(a28*a04);
-  a01=(a01+a28);
+  a16=(a16+a15);
   a23=(a23*a13);
-  a01=(a01+a23);
+  a16=(a16+a23);
   a24=(a24*a27);
   a24=(a24*a14);
-  a01=(a01-a24);
+  a16=(a16-a24);
   a20=(a20*a09);
   a20=(a20*a06);
   a20=(a20*a07);
@@ -11590,22 +13594,156 @@ static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a20*a29);
   a20=(a20*a10);
   a20=(a20*a14);
-  a01=(a01+a20);
+  a16=(a16+a20);
+  a00=(a00-a16);
+  a20=arg[1]? arg[1][11] : 0;
+  a00=(a00/a20);
+  a14=(a25+a00);
+  a14=(-a14);
+  a00=(a00-a25);
+  a14=casadi_fmin(a14,a00);
+  a14=(-a14);
+  if (res[0]!=0) res[0][0]=a14;
+  a14=1.;
+  a01=(a01+a07);
+  a07=casadi_sq(a01);
+  a07=(a14+a07);
+  a00=casadi_sq(a05);
+  a07=(a07+a00);
+  a07=sqrt(a07);
+  a00=(a05/a07);
+  a25=(a02*a00);
+  a10=(a01/a07);
+  a29=(a25*a10);
+  a21=(a25/a07);
+  a06=(a10/a07);
+  a09=casadi_sq(a06);
+  a24=casadi_sq(a10);
+  a14=(a14-a24);
+  a24=casadi_sq(a14);
+  a09=(a09+a24);
+  a24=casadi_sq(a20);
+  a09=(a09+a24);
+  a24=(a10*a00);
+  a27=casadi_sq(a24);
+  a09=(a09+a27);
+  a09=sqrt(a09);
+  a06=(a06/a09);
+  a27=(a21*a06);
+  a14=(a14/a09);
+  a23=(a29*a14);
+  a27=(a27-a23);
+  a20=(a20/a09);
+  a23=(a01*a20);
+  a27=(a27+a23);
+  a25=(a25*a00);
+  a25=(a02-a25);
+  a24=(a24/a09);
+  a23=(a25*a24);
+  a27=(a27-a23);
+  a23=(a27*a14);
+  a29=(a29+a23);
+  a23=(a27*a06);
+  a23=(a23-a21);
+  a21=casadi_sq(a23);
+  a13=casadi_sq(a29);
+  a21=(a21+a13);
+  a13=(a27*a20);
+  a01=(a01-a13);
+  a13=casadi_sq(a01);
+  a21=(a21+a13);
+  a13=(a27*a24);
+  a25=(a25+a13);
+  a13=casadi_sq(a25);
+  a21=(a21+a13);
+  a21=sqrt(a21);
+  a29=(a29/a21);
+  a13=(a29*a12);
+  a01=(a01/a21);
+  a15=(a01*a16);
+  a13=(a13-a15);
+  a25=(a25/a21);
+  a15=(a25*a18);
+  a13=(a13-a15);
+  a15=(a05*a10);
+  a04=(a28*a00);
+  a15=(a15+a04);
+  a07=(a15/a07);
+  a04=(a07*a06);
+  a10=(a15*a10);
+  a05=(a05-a10);
+  a10=(a05*a14);
+  a04=(a04+a10);
+  a10=(a02*a20);
+  a04=(a04+a10);
+  a15=(a15*a00);
+  a28=(a28-a15);
+  a15=(a28*a24);
+  a04=(a04-a15);
+  a06=(a04*a06);
+  a06=(a06-a07);
+  a23=(a23/a21);
+  a07=(a06*a23);
+  a15=(a04*a14);
+  a05=(a05-a15);
+  a15=(a05*a29);
+  a07=(a07-a15);
+  a15=(a04*a20);
+  a02=(a02-a15);
+  a15=(a02*a01);
+  a07=(a07+a15);
+  a15=(a04*a24);
+  a28=(a28+a15);
+  a15=(a28*a25);
+  a07=(a07+a15);
+  a29=(a07*a29);
+  a05=(a05+a29);
+  a23=(a07*a23);
+  a06=(a06-a23);
+  a06=casadi_sq(a06);
+  a23=casadi_sq(a05);
+  a06=(a06+a23);
+  a01=(a07*a01);
   a02=(a02-a01);
-  a01=arg[1]? arg[1][11] : 0;
-  a02=(a02/a01);
-  a01=(a05+a02);
-  a01=(-a01);
-  a02=(a02-a05);
-  a01=casadi_fmin(a01,a02);
-  a01=(-a01);
-  if (res[0]!=0) res[0][0]=a01;
-  if (res[0]!=0) res[0][1]=a02;
+  a01=casadi_sq(a02);
+  a06=(a06+a01);
+  a25=(a07*a25);
+  a28=(a28-a25);
+  a25=casadi_sq(a28);
+  a06=(a06+a25);
+  a06=sqrt(a06);
+  a05=(a05/a06);
+  a05=(a05*a12);
+  a02=(a02/a06);
+  a02=(a02*a16);
+  a05=(a05+a02);
+  a28=(a28/a06);
+  a28=(a28*a18);
+  a05=(a05+a28);
+  a05=(a05/a06);
+  a07=(a07*a05);
+  a13=(a13+a07);
+  a13=(a13/a21);
+  a21=(-a13);
+  a24=(a24*a18);
+  a14=(a14*a12);
+  a20=(a20*a16);
+  a14=(a14+a20);
+  a24=(a24-a14);
+  a04=(a04*a05);
+  a24=(a24+a04);
+  a27=(a27*a13);
+  a24=(a24-a27);
+  a24=(a24/a09);
+  a24=(-a24);
+  a21=casadi_fmin(a21,a24);
+  a21=(-a21);
+  if (res[0]!=0) res[0][1]=a21;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f61(arg, res, iw, w, mem);
+  return casadi_f67(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled_alloc_mem(void) {
@@ -11692,7 +13830,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled
 }
 
 /* dsac_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -11704,7 +13842,7 @@ static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f62(arg, res, iw, w, mem);
+  return casadi_f68(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
@@ -11791,7 +13929,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_wor
 }
 
 /* dsac_params_to_groups:(p[12])->(groups[9]) */
-static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11834,7 +13972,7 @@ static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f63(arg, res, iw, w, mem);
+  return casadi_f69(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups_alloc_mem(void) {
@@ -11919,7 +14057,7 @@ CASADI_SYMBOL_EXPORT int dsac_params_to_groups_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dsac_reset_impact:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12015,7 +14153,7 @@ static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f64(arg, res, iw, w, mem);
+  return casadi_f70(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_alloc_mem(void) {
@@ -12102,7 +14240,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dsac_reset_impact_jac:(x[7],p[12])->(dxplus_dx[7x7,9nz]) */
-static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12247,7 +14385,7 @@ static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f65(arg, res, iw, w, mem);
+  return casadi_f71(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_alloc_mem(void) {
@@ -12334,7 +14472,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dsac_reset_impact_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12564,7 +14702,7 @@ static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f66(arg, res, iw, w, mem);
+  return casadi_f72(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_alloc_mem(void) {
@@ -12651,7 +14789,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_reset_impact_slip_neg_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13570,7 +15708,7 @@ static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f67(arg, res, iw, w, mem);
+  return casadi_f73(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_alloc_mem(void) {
@@ -13657,7 +15795,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_work_bytes(casadi_int *s
 }
 
 /* dsac_reset_impact_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13887,7 +16025,7 @@ static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f68(arg, res, iw, w, mem);
+  return casadi_f74(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_alloc_mem(void) {
@@ -13974,7 +16112,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_reset_impact_slip_pos_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14893,7 +17031,7 @@ static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f69(arg, res, iw, w, mem);
+  return casadi_f75(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_alloc_mem(void) {
@@ -14980,7 +17118,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_work_bytes(casadi_int *s
 }
 
 /* dsac_reset_motor_phase:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15003,7 +17141,7 @@ static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f70(arg, res, iw, w, mem);
+  return casadi_f76(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_alloc_mem(void) {
@@ -15090,7 +17228,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_work_bytes(casadi_int *sz_arg, c
 }
 
 /* dsac_reset_motor_phase_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -15108,7 +17246,7 @@ static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f71(arg, res, iw, w, mem);
+  return casadi_f77(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_alloc_mem(void) {
@@ -15195,7 +17333,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_reset_motor_phase_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15218,7 +17356,7 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f72(arg, res, iw, w, mem);
+  return casadi_f78(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_alloc_mem(void) {
@@ -15305,7 +17443,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_work_bytes(casad
 }
 
 /* dsac_reset_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -15323,7 +17461,7 @@ static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f73(arg, res, iw, w, mem);
+  return casadi_f79(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -15410,7 +17548,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_work_bytes(c
 }
 
 /* dsac_reset_motor_phase_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15433,7 +17571,7 @@ static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f74(arg, res, iw, w, mem);
+  return casadi_f80(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_alloc_mem(void) {
@@ -15520,7 +17658,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_work_bytes(casad
 }
 
 /* dsac_reset_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -15538,7 +17676,7 @@ static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f75(arg, res, iw, w, mem);
+  return casadi_f81(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -15625,7 +17763,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_work_bytes(c
 }
 
 /* dsac_reset_release:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15648,7 +17786,7 @@ static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f76(arg, res, iw, w, mem);
+  return casadi_f82(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_alloc_mem(void) {
@@ -15735,7 +17873,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dsac_reset_release_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -15753,7 +17891,7 @@ static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f77(arg, res, iw, w, mem);
+  return casadi_f83(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_alloc_mem(void) {
@@ -15840,7 +17978,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_work_bytes(casadi_int *sz_arg, c
 }
 
 /* dsac_reset_release_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16062,7 +18200,7 @@ static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f78(arg, res, iw, w, mem);
+  return casadi_f84(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_alloc_mem(void) {
@@ -16149,7 +18287,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_work_bytes(casadi_in
 }
 
 /* dsac_reset_release_stance_slip_neg_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17055,7 +19193,7 @@ static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f79(arg, res, iw, w, mem);
+  return casadi_f85(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -17142,7 +19280,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_work_bytes(casad
 }
 
 /* dsac_reset_release_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17364,7 +19502,7 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f80(arg, res, iw, w, mem);
+  return casadi_f86(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_alloc_mem(void) {
@@ -17451,7 +19589,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_work_bytes(casadi_in
 }
 
 /* dsac_reset_release_stance_slip_pos_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18357,7 +20495,7 @@ static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f81(arg, res, iw, w, mem);
+  return casadi_f87(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -18444,7 +20582,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_work_bytes(casad
 }
 
 /* dsac_reset_stance_slip_neg_begins:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18467,7 +20605,7 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f82(arg, res, iw, w, mem);
+  return casadi_f88(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_alloc_mem(void) {
@@ -18554,7 +20692,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_work_bytes(casadi_int
 }
 
 /* dsac_reset_stance_slip_neg_begins_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -18572,7 +20710,7 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f83(arg, res, iw, w, mem);
+  return casadi_f89(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -18659,7 +20797,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_work_bytes(casadi
 }
 
 /* dsac_reset_stance_slip_neg_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18682,7 +20820,7 @@ static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f84(arg, res, iw, w, mem);
+  return casadi_f90(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_alloc_mem(void) {
@@ -18769,7 +20907,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_work_bytes(casadi_i
 }
 
 /* dsac_reset_stance_slip_neg_reverses_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -18787,7 +20925,7 @@ static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f85(arg, res, iw, w, mem);
+  return casadi_f91(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -18874,7 +21012,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_work_bytes(casa
 }
 
 /* dsac_reset_stance_slip_neg_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18897,7 +21035,7 @@ static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f86(arg, res, iw, w, mem);
+  return casadi_f92(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_alloc_mem(void) {
@@ -18984,7 +21122,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_work_bytes(casadi_int
 }
 
 /* dsac_reset_stance_slip_neg_sticks_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -19002,7 +21140,7 @@ static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f87(arg, res, iw, w, mem);
+  return casadi_f93(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -19089,7 +21227,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_work_bytes(casadi
 }
 
 /* dsac_reset_stance_slip_pos_begins:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19112,7 +21250,7 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f88(arg, res, iw, w, mem);
+  return casadi_f94(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_alloc_mem(void) {
@@ -19199,7 +21337,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_work_bytes(casadi_int
 }
 
 /* dsac_reset_stance_slip_pos_begins_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -19217,7 +21355,7 @@ static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f89(arg, res, iw, w, mem);
+  return casadi_f95(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -19304,7 +21442,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_work_bytes(casadi
 }
 
 /* dsac_reset_stance_slip_pos_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19327,7 +21465,7 @@ static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f90(arg, res, iw, w, mem);
+  return casadi_f96(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_alloc_mem(void) {
@@ -19414,7 +21552,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_work_bytes(casadi_i
 }
 
 /* dsac_reset_stance_slip_pos_reverses_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -19432,7 +21570,7 @@ static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f91(arg, res, iw, w, mem);
+  return casadi_f97(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -19519,7 +21657,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_work_bytes(casa
 }
 
 /* dsac_reset_stance_slip_pos_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19542,7 +21680,7 @@ static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f92(arg, res, iw, w, mem);
+  return casadi_f98(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_alloc_mem(void) {
@@ -19629,7 +21767,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_work_bytes(casadi_int
 }
 
 /* dsac_reset_stance_slip_pos_sticks_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -19647,7 +21785,7 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f93(arg, res, iw, w, mem);
+  return casadi_f99(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -19734,7 +21872,7 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_work_bytes(casadi
 }
 
 /* dsac_scales:(p[12])->(length_time_mass[3]) */
-static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19752,7 +21890,7 @@ static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f94(arg, res, iw, w, mem);
+  return casadi_f100(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales_alloc_mem(void) {
@@ -19837,7 +21975,7 @@ CASADI_SYMBOL_EXPORT int dsac_scales_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* dsac_section_phase_from_state:(x[7],p[12])->(s[2]) */
-static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19850,7 +21988,7 @@ static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f95(arg, res, iw, w, mem);
+  return casadi_f101(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_alloc_mem(void) {
@@ -19937,7 +22075,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_work_bytes(casadi_int *sz
 }
 
 /* dsac_section_phase_search_box:(p[12])->(low[2],high[2]) */
-static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19957,7 +22095,7 @@ static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f96(arg, res, iw, w, mem);
+  return casadi_f102(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_alloc_mem(void) {
@@ -20044,7 +22182,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_work_bytes(casadi_int *sz
 }
 
 /* dsac_section_phase_to_state:(s[2],p[12])->(x[7]) */
-static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20066,7 +22204,7 @@ static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f97(arg, res, iw, w, mem);
+  return casadi_f103(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_alloc_mem(void) {
@@ -20153,7 +22291,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_section_release_from_state:(x[7],p[12])->(s[3]) */
-static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20168,7 +22306,7 @@ static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f98(arg, res, iw, w, mem);
+  return casadi_f104(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_alloc_mem(void) {
@@ -20255,7 +22393,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_work_bytes(casadi_int *
 }
 
 /* dsac_section_release_search_box:(p[12])->(low[3],high[3]) */
-static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20279,7 +22417,7 @@ static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f99(arg, res, iw, w, mem);
+  return casadi_f105(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_alloc_mem(void) {
@@ -20366,7 +22504,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_work_bytes(casadi_int *
 }
 
 /* dsac_section_release_sliding_from_state:(x[7],p[12])->(s[4]) */
-static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20383,7 +22521,7 @@ static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f100(arg, res, iw, w, mem);
+  return casadi_f106(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_alloc_mem(void) {
@@ -20470,7 +22608,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_work_bytes(casa
 }
 
 /* dsac_section_release_sliding_search_box:(p[12])->(low[4],high[4]) */
-static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20503,7 +22641,7 @@ static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f101(arg, res, iw, w, mem);
+  return casadi_f107(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_alloc_mem(void) {
@@ -20590,7 +22728,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_work_bytes(casa
 }
 
 /* dsac_section_release_sliding_to_state:(s[4],p[12])->(x[7]) */
-static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20613,7 +22751,7 @@ static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f102(arg, res, iw, w, mem);
+  return casadi_f108(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_alloc_mem(void) {
@@ -20700,7 +22838,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_work_bytes(casadi
 }
 
 /* dsac_section_release_to_state:(s[3],p[12])->(x[7]) */
-static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20722,7 +22860,7 @@ static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f103(arg, res, iw, w, mem);
+  return casadi_f109(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_alloc_mem(void) {
@@ -20809,7 +22947,7 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_work_bytes(casadi_int *sz
 }
 
 /* dsac_stance_base:(x[7],p[12])->(base[6]) */
-static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20830,7 +22968,7 @@ static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f104(arg, res, iw, w, mem);
+  return casadi_f110(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base_alloc_mem(void) {
@@ -20917,7 +23055,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_base_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* dsac_stance_bias:(x[7],p[12])->(h[3]) */
-static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21052,7 +23190,7 @@ static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f105(arg, res, iw, w, mem);
+  return casadi_f111(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias_alloc_mem(void) {
@@ -21139,7 +23277,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_bias_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* dsac_stance_contact_force:(x[7],p[12])->(lambda[2],lambda_nt[2]) */
-static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21305,7 +23443,7 @@ static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f106(arg, res, iw, w, mem);
+  return casadi_f112(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_alloc_mem(void) {
@@ -21394,7 +23532,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_work_bytes(casadi_int *sz_arg
 }
 
 /* dsac_stance_drawing:(x[7],p[12])->(points[10]) */
-static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21442,7 +23580,7 @@ static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f107(arg, res, iw, w, mem);
+  return casadi_f113(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_drawing_alloc_mem(void) {
@@ -21529,7 +23667,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_drawing_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dsac_stance_energy:(x[7],p[12])->(E) */
-static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21689,7 +23827,7 @@ static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f108(arg, res, iw, w, mem);
+  return casadi_f114(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy_alloc_mem(void) {
@@ -21776,7 +23914,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_energy_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dsac_stance_kinematics:(x[7],p[12])->(bodies[12]) */
-static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21852,7 +23990,7 @@ static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f109(arg, res, iw, w, mem);
+  return casadi_f115(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_alloc_mem(void) {
@@ -21939,7 +24077,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_work_bytes(casadi_int *sz_arg, c
 }
 
 /* dsac_stance_mass_matrix:(x[7],p[12])->(M[3x3]) */
-static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22007,7 +24145,7 @@ static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f110(arg, res, iw, w, mem);
+  return casadi_f116(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_alloc_mem(void) {
@@ -22094,7 +24232,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_stance_max_duration:(p[12])->(T_max) */
-static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22107,7 +24245,7 @@ static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f111(arg, res, iw, w, mem);
+  return casadi_f117(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_alloc_mem(void) {
@@ -22192,7 +24330,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_stance_motor:(x[7],p[12])->(torque,power) */
-static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22307,7 +24445,7 @@ static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f112(arg, res, iw, w, mem);
+  return casadi_f118(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor_alloc_mem(void) {
@@ -22396,7 +24534,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_motor_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dsac_stance_rhs:(x[7],p[12])->(xdot[7]) */
-static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22502,7 +24640,7 @@ static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f113(arg, res, iw, w, mem);
+  return casadi_f119(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_alloc_mem(void) {
@@ -22589,7 +24727,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* dsac_stance_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22806,7 +24944,7 @@ static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f114(arg, res, iw, w, mem);
+  return casadi_f120(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_alloc_mem(void) {
@@ -22895,7 +25033,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dsac_stance_slip_neg_base:(x[7],p[12])->(base[6]) */
-static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22916,7 +25054,7 @@ static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f115(arg, res, iw, w, mem);
+  return casadi_f121(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_alloc_mem(void) {
@@ -23003,7 +25141,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_work_bytes(casadi_int *sz_arg
 }
 
 /* dsac_stance_slip_neg_bias:(x[7],p[12])->(h[3]) */
-static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23138,7 +25276,7 @@ static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f116(arg, res, iw, w, mem);
+  return casadi_f122(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_alloc_mem(void) {
@@ -23225,7 +25363,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_work_bytes(casadi_int *sz_arg
 }
 
 /* dsac_stance_slip_neg_contact_force:(x[7],p[12])->(lambda[2],lambda_nt[2]) */
-static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23519,7 +25657,7 @@ static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f117(arg, res, iw, w, mem);
+  return casadi_f123(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_alloc_mem(void) {
@@ -23608,7 +25746,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_work_bytes(casadi_in
 }
 
 /* dsac_stance_slip_neg_drawing:(x[7],p[12])->(points[10]) */
-static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23656,7 +25794,7 @@ static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f118(arg, res, iw, w, mem);
+  return casadi_f124(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_alloc_mem(void) {
@@ -23743,7 +25881,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_work_bytes(casadi_int *sz_
 }
 
 /* dsac_stance_slip_neg_energy:(x[7],p[12])->(E) */
-static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23903,7 +26041,7 @@ static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f119(arg, res, iw, w, mem);
+  return casadi_f125(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_alloc_mem(void) {
@@ -23990,7 +26128,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_stance_slip_neg_kinematics:(x[7],p[12])->(bodies[12]) */
-static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24066,7 +26204,7 @@ static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f120(arg, res, iw, w, mem);
+  return casadi_f126(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_alloc_mem(void) {
@@ -24153,7 +26291,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_work_bytes(casadi_int *
 }
 
 /* dsac_stance_slip_neg_mass_matrix:(x[7],p[12])->(M[3x3]) */
-static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24221,7 +26359,7 @@ static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f121(arg, res, iw, w, mem);
+  return casadi_f127(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_alloc_mem(void) {
@@ -24308,7 +26446,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_work_bytes(casadi_int 
 }
 
 /* dsac_stance_slip_neg_max_duration:(p[12])->(T_max) */
-static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24321,7 +26459,7 @@ static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f122(arg, res, iw, w, mem);
+  return casadi_f128(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_alloc_mem(void) {
@@ -24406,7 +26544,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_work_bytes(casadi_int
 }
 
 /* dsac_stance_slip_neg_motor:(x[7],p[12])->(torque,power) */
-static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24731,7 +26869,7 @@ static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f123(arg, res, iw, w, mem);
+  return casadi_f129(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_alloc_mem(void) {
@@ -24820,7 +26958,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_stance_slip_neg_rhs:(x[7],p[12])->(xdot[7]) */
-static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25130,7 +27268,7 @@ static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f124(arg, res, iw, w, mem);
+  return casadi_f130(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_alloc_mem(void) {
@@ -25217,7 +27355,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_stance_slip_neg_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25563,7 +27701,7 @@ static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f125(arg, res, iw, w, mem);
+  return casadi_f131(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_alloc_mem(void) {
@@ -25652,7 +27790,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_stance_slip_neg_state_scale:(p[12])->(scale[7]) */
-static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25672,7 +27810,7 @@ static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f126(arg, res, iw, w, mem);
+  return casadi_f132(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_alloc_mem(void) {
@@ -25757,7 +27895,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_work_bytes(casadi_int 
 }
 
 /* dsac_stance_slip_pos_base:(x[7],p[12])->(base[6]) */
-static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25778,7 +27916,7 @@ static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f127(arg, res, iw, w, mem);
+  return casadi_f133(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_alloc_mem(void) {
@@ -25865,7 +28003,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_work_bytes(casadi_int *sz_arg
 }
 
 /* dsac_stance_slip_pos_bias:(x[7],p[12])->(h[3]) */
-static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26000,7 +28138,7 @@ static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f128(arg, res, iw, w, mem);
+  return casadi_f134(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_alloc_mem(void) {
@@ -26087,7 +28225,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_work_bytes(casadi_int *sz_arg
 }
 
 /* dsac_stance_slip_pos_contact_force:(x[7],p[12])->(lambda[2],lambda_nt[2]) */
-static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26382,7 +28520,7 @@ static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f129(arg, res, iw, w, mem);
+  return casadi_f135(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_alloc_mem(void) {
@@ -26471,7 +28609,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_work_bytes(casadi_in
 }
 
 /* dsac_stance_slip_pos_drawing:(x[7],p[12])->(points[10]) */
-static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26519,7 +28657,7 @@ static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f130(arg, res, iw, w, mem);
+  return casadi_f136(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_alloc_mem(void) {
@@ -26606,7 +28744,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_work_bytes(casadi_int *sz_
 }
 
 /* dsac_stance_slip_pos_energy:(x[7],p[12])->(E) */
-static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26766,7 +28904,7 @@ static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f131(arg, res, iw, w, mem);
+  return casadi_f137(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_alloc_mem(void) {
@@ -26853,7 +28991,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_stance_slip_pos_kinematics:(x[7],p[12])->(bodies[12]) */
-static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26929,7 +29067,7 @@ static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f132(arg, res, iw, w, mem);
+  return casadi_f138(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_alloc_mem(void) {
@@ -27016,7 +29154,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_work_bytes(casadi_int *
 }
 
 /* dsac_stance_slip_pos_mass_matrix:(x[7],p[12])->(M[3x3]) */
-static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27084,7 +29222,7 @@ static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f133(arg, res, iw, w, mem);
+  return casadi_f139(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_alloc_mem(void) {
@@ -27171,7 +29309,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_work_bytes(casadi_int 
 }
 
 /* dsac_stance_slip_pos_max_duration:(p[12])->(T_max) */
-static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27184,7 +29322,7 @@ static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f134(arg, res, iw, w, mem);
+  return casadi_f140(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_alloc_mem(void) {
@@ -27269,7 +29407,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_work_bytes(casadi_int
 }
 
 /* dsac_stance_slip_pos_motor:(x[7],p[12])->(torque,power) */
-static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27594,7 +29732,7 @@ static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f135(arg, res, iw, w, mem);
+  return casadi_f141(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_alloc_mem(void) {
@@ -27683,7 +29821,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_stance_slip_pos_rhs:(x[7],p[12])->(xdot[7]) */
-static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27993,7 +30131,7 @@ static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f136(arg, res, iw, w, mem);
+  return casadi_f142(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_alloc_mem(void) {
@@ -28080,7 +30218,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_stance_slip_pos_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28427,7 +30565,7 @@ static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f137(arg, res, iw, w, mem);
+  return casadi_f143(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_alloc_mem(void) {
@@ -28516,7 +30654,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_stance_slip_pos_state_scale:(p[12])->(scale[7]) */
-static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28536,7 +30674,7 @@ static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f138(arg, res, iw, w, mem);
+  return casadi_f144(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_alloc_mem(void) {
@@ -28621,7 +30759,7 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_work_bytes(casadi_int 
 }
 
 /* dsac_stance_state_scale:(p[12])->(scale[7]) */
-static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28641,7 +30779,7 @@ static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f139(arg, res, iw, w, mem);
+  return casadi_f145(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale_alloc_mem(void) {

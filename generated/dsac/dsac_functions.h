@@ -899,6 +899,69 @@ int dsac_guard_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_
 #define dsac_guard_stance_slip_neg_begins_jac_SZ_RES 1
 #define dsac_guard_stance_slip_neg_begins_jac_SZ_IW 0
 #define dsac_guard_stance_slip_neg_begins_jac_SZ_W 0
+int dsac_guard_stance_slip_neg_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_stance_slip_neg_painleve_alloc_mem(void);
+int dsac_guard_stance_slip_neg_painleve_init_mem(int mem);
+void dsac_guard_stance_slip_neg_painleve_free_mem(int mem);
+int dsac_guard_stance_slip_neg_painleve_checkout(void);
+void dsac_guard_stance_slip_neg_painleve_release(int mem);
+void dsac_guard_stance_slip_neg_painleve_incref(void);
+void dsac_guard_stance_slip_neg_painleve_decref(void);
+casadi_int dsac_guard_stance_slip_neg_painleve_n_in(void);
+casadi_int dsac_guard_stance_slip_neg_painleve_n_out(void);
+casadi_real dsac_guard_stance_slip_neg_painleve_default_in(casadi_int i);
+const char* dsac_guard_stance_slip_neg_painleve_name_in(casadi_int i);
+const char* dsac_guard_stance_slip_neg_painleve_name_out(casadi_int i);
+const casadi_int* dsac_guard_stance_slip_neg_painleve_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_stance_slip_neg_painleve_sparsity_out(casadi_int i);
+int dsac_guard_stance_slip_neg_painleve_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_stance_slip_neg_painleve_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_stance_slip_neg_painleve_SZ_ARG 2
+#define dsac_guard_stance_slip_neg_painleve_SZ_RES 1
+#define dsac_guard_stance_slip_neg_painleve_SZ_IW 0
+#define dsac_guard_stance_slip_neg_painleve_SZ_W 0
+int dsac_guard_stance_slip_neg_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_stance_slip_neg_painleve_enabled_alloc_mem(void);
+int dsac_guard_stance_slip_neg_painleve_enabled_init_mem(int mem);
+void dsac_guard_stance_slip_neg_painleve_enabled_free_mem(int mem);
+int dsac_guard_stance_slip_neg_painleve_enabled_checkout(void);
+void dsac_guard_stance_slip_neg_painleve_enabled_release(int mem);
+void dsac_guard_stance_slip_neg_painleve_enabled_incref(void);
+void dsac_guard_stance_slip_neg_painleve_enabled_decref(void);
+casadi_int dsac_guard_stance_slip_neg_painleve_enabled_n_in(void);
+casadi_int dsac_guard_stance_slip_neg_painleve_enabled_n_out(void);
+casadi_real dsac_guard_stance_slip_neg_painleve_enabled_default_in(casadi_int i);
+const char* dsac_guard_stance_slip_neg_painleve_enabled_name_in(casadi_int i);
+const char* dsac_guard_stance_slip_neg_painleve_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_stance_slip_neg_painleve_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_stance_slip_neg_painleve_enabled_sparsity_out(casadi_int i);
+int dsac_guard_stance_slip_neg_painleve_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_stance_slip_neg_painleve_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_stance_slip_neg_painleve_enabled_SZ_ARG 2
+#define dsac_guard_stance_slip_neg_painleve_enabled_SZ_RES 1
+#define dsac_guard_stance_slip_neg_painleve_enabled_SZ_IW 0
+#define dsac_guard_stance_slip_neg_painleve_enabled_SZ_W 0
+int dsac_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_stance_slip_neg_painleve_jac_alloc_mem(void);
+int dsac_guard_stance_slip_neg_painleve_jac_init_mem(int mem);
+void dsac_guard_stance_slip_neg_painleve_jac_free_mem(int mem);
+int dsac_guard_stance_slip_neg_painleve_jac_checkout(void);
+void dsac_guard_stance_slip_neg_painleve_jac_release(int mem);
+void dsac_guard_stance_slip_neg_painleve_jac_incref(void);
+void dsac_guard_stance_slip_neg_painleve_jac_decref(void);
+casadi_int dsac_guard_stance_slip_neg_painleve_jac_n_in(void);
+casadi_int dsac_guard_stance_slip_neg_painleve_jac_n_out(void);
+casadi_real dsac_guard_stance_slip_neg_painleve_jac_default_in(casadi_int i);
+const char* dsac_guard_stance_slip_neg_painleve_jac_name_in(casadi_int i);
+const char* dsac_guard_stance_slip_neg_painleve_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_stance_slip_neg_painleve_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_stance_slip_neg_painleve_jac_sparsity_out(casadi_int i);
+int dsac_guard_stance_slip_neg_painleve_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_stance_slip_neg_painleve_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_stance_slip_neg_painleve_jac_SZ_ARG 2
+#define dsac_guard_stance_slip_neg_painleve_jac_SZ_RES 1
+#define dsac_guard_stance_slip_neg_painleve_jac_SZ_IW 0
+#define dsac_guard_stance_slip_neg_painleve_jac_SZ_W 0
 int dsac_guard_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_stance_slip_neg_reverses_alloc_mem(void);
 int dsac_guard_stance_slip_neg_reverses_init_mem(int mem);
@@ -1151,6 +1214,69 @@ int dsac_guard_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_
 #define dsac_guard_stance_slip_pos_begins_jac_SZ_RES 1
 #define dsac_guard_stance_slip_pos_begins_jac_SZ_IW 0
 #define dsac_guard_stance_slip_pos_begins_jac_SZ_W 0
+int dsac_guard_stance_slip_pos_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_stance_slip_pos_painleve_alloc_mem(void);
+int dsac_guard_stance_slip_pos_painleve_init_mem(int mem);
+void dsac_guard_stance_slip_pos_painleve_free_mem(int mem);
+int dsac_guard_stance_slip_pos_painleve_checkout(void);
+void dsac_guard_stance_slip_pos_painleve_release(int mem);
+void dsac_guard_stance_slip_pos_painleve_incref(void);
+void dsac_guard_stance_slip_pos_painleve_decref(void);
+casadi_int dsac_guard_stance_slip_pos_painleve_n_in(void);
+casadi_int dsac_guard_stance_slip_pos_painleve_n_out(void);
+casadi_real dsac_guard_stance_slip_pos_painleve_default_in(casadi_int i);
+const char* dsac_guard_stance_slip_pos_painleve_name_in(casadi_int i);
+const char* dsac_guard_stance_slip_pos_painleve_name_out(casadi_int i);
+const casadi_int* dsac_guard_stance_slip_pos_painleve_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_stance_slip_pos_painleve_sparsity_out(casadi_int i);
+int dsac_guard_stance_slip_pos_painleve_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_stance_slip_pos_painleve_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_stance_slip_pos_painleve_SZ_ARG 2
+#define dsac_guard_stance_slip_pos_painleve_SZ_RES 1
+#define dsac_guard_stance_slip_pos_painleve_SZ_IW 0
+#define dsac_guard_stance_slip_pos_painleve_SZ_W 0
+int dsac_guard_stance_slip_pos_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_stance_slip_pos_painleve_enabled_alloc_mem(void);
+int dsac_guard_stance_slip_pos_painleve_enabled_init_mem(int mem);
+void dsac_guard_stance_slip_pos_painleve_enabled_free_mem(int mem);
+int dsac_guard_stance_slip_pos_painleve_enabled_checkout(void);
+void dsac_guard_stance_slip_pos_painleve_enabled_release(int mem);
+void dsac_guard_stance_slip_pos_painleve_enabled_incref(void);
+void dsac_guard_stance_slip_pos_painleve_enabled_decref(void);
+casadi_int dsac_guard_stance_slip_pos_painleve_enabled_n_in(void);
+casadi_int dsac_guard_stance_slip_pos_painleve_enabled_n_out(void);
+casadi_real dsac_guard_stance_slip_pos_painleve_enabled_default_in(casadi_int i);
+const char* dsac_guard_stance_slip_pos_painleve_enabled_name_in(casadi_int i);
+const char* dsac_guard_stance_slip_pos_painleve_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_stance_slip_pos_painleve_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_stance_slip_pos_painleve_enabled_sparsity_out(casadi_int i);
+int dsac_guard_stance_slip_pos_painleve_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_stance_slip_pos_painleve_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_stance_slip_pos_painleve_enabled_SZ_ARG 2
+#define dsac_guard_stance_slip_pos_painleve_enabled_SZ_RES 1
+#define dsac_guard_stance_slip_pos_painleve_enabled_SZ_IW 0
+#define dsac_guard_stance_slip_pos_painleve_enabled_SZ_W 0
+int dsac_guard_stance_slip_pos_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_stance_slip_pos_painleve_jac_alloc_mem(void);
+int dsac_guard_stance_slip_pos_painleve_jac_init_mem(int mem);
+void dsac_guard_stance_slip_pos_painleve_jac_free_mem(int mem);
+int dsac_guard_stance_slip_pos_painleve_jac_checkout(void);
+void dsac_guard_stance_slip_pos_painleve_jac_release(int mem);
+void dsac_guard_stance_slip_pos_painleve_jac_incref(void);
+void dsac_guard_stance_slip_pos_painleve_jac_decref(void);
+casadi_int dsac_guard_stance_slip_pos_painleve_jac_n_in(void);
+casadi_int dsac_guard_stance_slip_pos_painleve_jac_n_out(void);
+casadi_real dsac_guard_stance_slip_pos_painleve_jac_default_in(casadi_int i);
+const char* dsac_guard_stance_slip_pos_painleve_jac_name_in(casadi_int i);
+const char* dsac_guard_stance_slip_pos_painleve_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_stance_slip_pos_painleve_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_stance_slip_pos_painleve_jac_sparsity_out(casadi_int i);
+int dsac_guard_stance_slip_pos_painleve_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_stance_slip_pos_painleve_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_stance_slip_pos_painleve_jac_SZ_ARG 2
+#define dsac_guard_stance_slip_pos_painleve_jac_SZ_RES 1
+#define dsac_guard_stance_slip_pos_painleve_jac_SZ_IW 0
+#define dsac_guard_stance_slip_pos_painleve_jac_SZ_W 0
 int dsac_guard_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_stance_slip_pos_reverses_alloc_mem(void);
 int dsac_guard_stance_slip_pos_reverses_init_mem(int mem);

@@ -275,6 +275,8 @@ typedef struct {
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
  * entered with its force outside the friction cone slides at once: modelgen.friction) */
 #define AT_ENTRY_FIRE (-2)
+/* ... and of one that, met on or past its surface, arms only once it has left it (a slip entered at v_t = 0) */
+#define AT_ENTRY_LEAVE_FIRST (-3)
 
 static const guard_info GUARDS[DSAC_FOURIER_N_GUARDS] = {
     { 0, 0, 1, -1, 3, -1, 0,
@@ -420,6 +422,19 @@ static int all_finite(const casadi_real* v, int n) {
     int i;
     for (i = 0; i < n; i++)
         if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+/* parameter rows: finite, or +inf where the spec's range admits it (a friction coefficient) */
+static int params_valid(const casadi_real* P, long n_rows) {
+    static const int inf_ok[DSAC_FOURIER_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0 };
+    long r;
+    int i;
+    for (r = 0; r < n_rows; r++)
+        for (i = 0; i < DSAC_FOURIER_NP; i++) {
+            casadi_real v = P[r * DSAC_FOURIER_NP + i];
+            if (!isfinite(v) && !(inf_ok[i] && v > 0)) return 0;
+        }
     return 1;
 }
 
@@ -604,7 +619,8 @@ static void entry_guards(dsac_fourier_workspace* ws, const phase_info* ph, const
     call1(ws, ph->guards, x, p, ws->g, NULL);
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
-        int lenient = !strict_entry && G->at_entry >= 0 && G->direction * ws->g[i] >= 0;
+        int lenient = (G->at_entry == AT_ENTRY_LEAVE_FIRST || (!strict_entry && G->at_entry >= 0))
+                      && G->direction * ws->g[i] >= 0;
         if (((disarm >= 0 && G->family == GUARDS[disarm].family) || lenient) && G->direction != 0) {
             casadi_real a = CLIMB_F(fabs)(ws->g[i]);
             ws->g[i] = G->direction * (a > TINY ? a : TINY);
@@ -929,7 +945,7 @@ static int simulate_impl(dsac_fourier_workspace* ws, const dsac_fourier_options*
     if (phase < 0 || phase >= DSAC_FOURIER_N_PHASES || n_rows < 1 || stop_guard >= DSAC_FOURIER_N_GUARDS ||
         (var && (ns < 1 || ns > DSAC_FOURIER_NS_MAX)))
         return DSAC_FOURIER_INVALID_INPUT;
-    if (!all_finite(x0, PHASES[phase].nx) || !all_finite(P, n_rows * DSAC_FOURIER_NP) ||
+    if (!all_finite(x0, PHASES[phase].nx) || !params_valid(P, n_rows) ||
         (var && !all_finite(J0, PHASES[phase].nx * ns)))
         return DSAC_FOURIER_INVALID_INPUT;
     if (max_events <= 0) max_events = 20 * (stops > 1 ? stops : 1) + 20;
@@ -1052,8 +1068,8 @@ int dsac_fourier_map(dsac_fourier_workspace* ws, const dsac_fourier_options* opt
     sec = &SECTIONS[section];
     ns = sec->ns;
     for (i = 0; i < ns; i++) s_out[i] = (casadi_real)NAN;
-    if (leaps < 1 || n_rows < 1 || !all_finite(s, ns) || !all_finite(p_start, DSAC_FOURIER_NP) ||
-        !all_finite(P, n_rows * DSAC_FOURIER_NP))
+    if (leaps < 1 || n_rows < 1 || !all_finite(s, ns) || !params_valid(p_start, 1) ||
+        !params_valid(P, n_rows))
         return DSAC_FOURIER_INVALID_INPUT;
     call1(ws, sec->to, s, p_start, x0, J0);
     if (!all_finite(x0, PHASES[sec->phase].nx)) return DSAC_FOURIER_INVALID_INPUT;

@@ -362,6 +362,19 @@ static int all_finite(const casadi_real* v, int n) {
     return 1;
 }
 
+/* parameter rows: finite, or +inf where the spec's range admits it (a friction coefficient) */
+static int params_valid(const casadi_real* P, long n_rows) {
+    static const int inf_ok[DTAR_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0 };
+    long r;
+    int i;
+    for (r = 0; r < n_rows; r++)
+        for (i = 0; i < DTAR_NP; i++) {
+            casadi_real v = P[r * DTAR_NP + i];
+            if (!isfinite(v) && !(inf_ok[i] && v > 0)) return 0;
+        }
+    return 1;
+}
+
 
 /* One DOP853 step of size h from y with k[0] = f(y): ynew, k[1..12] (k[12] = f(ynew)), the
  * guards at ynew (ws->gnew) and the stage states. Returns scipy's error norm (<= 1: accept) when want_err, else 0. */
@@ -781,7 +794,7 @@ static int simulate_impl(dtar_workspace* ws, const dtar_options* opt, int phase,
     if (phase < 0 || phase >= DTAR_N_PHASES || n_rows < 1 || stop_guard >= DTAR_N_GUARDS ||
         (var && (ns < 1 || ns > DTAR_NS_MAX)))
         return DTAR_INVALID_INPUT;
-    if (!all_finite(x0, PHASES[phase].nx) || !all_finite(P, n_rows * DTAR_NP) ||
+    if (!all_finite(x0, PHASES[phase].nx) || !params_valid(P, n_rows) ||
         (var && !all_finite(J0, PHASES[phase].nx * ns)))
         return DTAR_INVALID_INPUT;
     if (max_events <= 0) max_events = 20 * (stops > 1 ? stops : 1) + 20;

@@ -275,6 +275,8 @@ typedef struct {
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
  * entered with its force outside the friction cone slides at once: modelgen.friction) */
 #define AT_ENTRY_FIRE (-2)
+/* ... and of one that, met on or past its surface, arms only once it has left it (a slip entered at v_t = 0) */
+#define AT_ENTRY_LEAVE_FIRST (-3)
 
 static const guard_info GUARDS[SLIP_HOPPER_N_GUARDS] = {
     { 0, 0, -1, 0, -1, -1, 1,
@@ -401,6 +403,19 @@ static int all_finite(const casadi_real* v, int n) {
     int i;
     for (i = 0; i < n; i++)
         if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+/* parameter rows: finite, or +inf where the spec's range admits it (a friction coefficient) */
+static int params_valid(const casadi_real* P, long n_rows) {
+    static const int inf_ok[SLIP_HOPPER_NP] = { 0, 0, 0, 0, 0, 0, 0 };
+    long r;
+    int i;
+    for (r = 0; r < n_rows; r++)
+        for (i = 0; i < SLIP_HOPPER_NP; i++) {
+            casadi_real v = P[r * SLIP_HOPPER_NP + i];
+            if (!isfinite(v) && !(inf_ok[i] && v > 0)) return 0;
+        }
     return 1;
 }
 
@@ -585,7 +600,8 @@ static void entry_guards(slip_hopper_workspace* ws, const phase_info* ph, const 
     call1(ws, ph->guards, x, p, ws->g, NULL);
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
-        int lenient = !strict_entry && G->at_entry >= 0 && G->direction * ws->g[i] >= 0;
+        int lenient = (G->at_entry == AT_ENTRY_LEAVE_FIRST || (!strict_entry && G->at_entry >= 0))
+                      && G->direction * ws->g[i] >= 0;
         if (((disarm >= 0 && G->family == GUARDS[disarm].family) || lenient) && G->direction != 0) {
             casadi_real a = CLIMB_F(fabs)(ws->g[i]);
             ws->g[i] = G->direction * (a > TINY ? a : TINY);
@@ -910,7 +926,7 @@ static int simulate_impl(slip_hopper_workspace* ws, const slip_hopper_options* o
     if (phase < 0 || phase >= SLIP_HOPPER_N_PHASES || n_rows < 1 || stop_guard >= SLIP_HOPPER_N_GUARDS ||
         (var && (ns < 1 || ns > SLIP_HOPPER_NS_MAX)))
         return SLIP_HOPPER_INVALID_INPUT;
-    if (!all_finite(x0, PHASES[phase].nx) || !all_finite(P, n_rows * SLIP_HOPPER_NP) ||
+    if (!all_finite(x0, PHASES[phase].nx) || !params_valid(P, n_rows) ||
         (var && !all_finite(J0, PHASES[phase].nx * ns)))
         return SLIP_HOPPER_INVALID_INPUT;
     if (max_events <= 0) max_events = 20 * (stops > 1 ? stops : 1) + 20;
@@ -1033,8 +1049,8 @@ int slip_hopper_map(slip_hopper_workspace* ws, const slip_hopper_options* opt, i
     sec = &SECTIONS[section];
     ns = sec->ns;
     for (i = 0; i < ns; i++) s_out[i] = (casadi_real)NAN;
-    if (leaps < 1 || n_rows < 1 || !all_finite(s, ns) || !all_finite(p_start, SLIP_HOPPER_NP) ||
-        !all_finite(P, n_rows * SLIP_HOPPER_NP))
+    if (leaps < 1 || n_rows < 1 || !all_finite(s, ns) || !params_valid(p_start, 1) ||
+        !params_valid(P, n_rows))
         return SLIP_HOPPER_INVALID_INPUT;
     call1(ws, sec->to, s, p_start, x0, J0);
     if (!all_finite(x0, PHASES[sec->phase].nx)) return SLIP_HOPPER_INVALID_INPUT;

@@ -105,7 +105,7 @@ def _reference_events(model, section, desc, G, sched, p_cur, x, phase, stop, clo
         if strict_entry:
             for g in guards:
                 ae = G[g].get("at_entry")
-                if ae and ae != "fire" and G[g]["direction"] * float(model.f(f"guard_{g}")(x, p_cur)) >= 0:
+                if ae and ae not in ("fire", "leave_first") and G[g]["direction"] * float(model.f(f"guard_{g}")(x, p_cur)) >= 0:
                     return None, ae, names
         # a mode switch at the phase's first instant (modelgen.friction), as the simulators do
         hit = next((g for g in guards if model.fires_at_entry(g, x, p_cur)), None)

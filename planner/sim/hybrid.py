@@ -34,6 +34,12 @@ OUTCOME_TEXT = {
     "leg_collapsed": "the leg collapses",
     "fell": "the body reaches the ground",
     "integration_failed": "the integration failed (non-finite state)",
+    # the contact laws with friction (modelgen.friction)
+    "no_consistent_contact_mode": "no contact mode is consistent when the slip stops (neither sticking nor the "
+                                  "reversed slip satisfies the contact laws)",
+    "impact_impulse_pulls": "the sticking impulse of an impact would pull the robot into the wall",
+    "painleve_paradox": "Painleve's paradox: the contact force reaches the friction cone where sliding has a "
+                        "non-positive normal compliance (no unique rigid-body continuation)",
 }
 MAX_STEPS_PER_PHASE = 100_000
 GRAZE_FLOOR = 1e-9     # hybrid.Simulator._graze_crossing: relative size of a real excursion past zero   # Runge-Kutta steps one phase may take before step_limit_reached
@@ -181,14 +187,16 @@ class Simulator:
         samples_x = [np.array(xa[:nx])]
         gvals = np.array(flow.guard_values(xa[:nx], p)).ravel() if flow.guards else np.zeros(0)
         for i in range(len(flow.guards)):
-            lenient = (not self.strict_entry and self.guards[flow.guards[i]].get("at_entry") not in (None, "fire")
+            ae = self.guards[flow.guards[i]].get("at_entry")
+            # "leave_first" (modelgen.friction): a guard met on or past its surface arms once it has left
+            lenient = ((ae == "leave_first" or (not self.strict_entry and ae not in (None, "fire")))
                        and dirs[i] * gvals[i] >= 0.0)
             if flow.guards[i] in disarm or lenient:
                 # starting on this guard's surface: it must leave and come back to fire
                 gvals[i] = dirs[i] * max(abs(gvals[i]), 1e-300) if dirs[i] else gvals[i]
         for i in idx:
             ae = self.guards[flow.guards[i]].get("at_entry")
-            if ae and ae != "fire" and self.strict_entry and dirs[i] * gvals[i] >= 0.0:
+            if ae and ae not in ("fire", "leave_first") and self.strict_entry and dirs[i] * gvals[i] >= 0.0:
                 return ae, t0, xa, (samples_t, samples_x)
         for i in idx:
             # a mode switch at the phase's first instant (a stick mode entered outside its cone)

@@ -1,0 +1,103 @@
+"""Coulomb friction at the DSAC's tip (issue 16): derived stick / slip modes chosen by the contact
+laws at every event. Checked against the contact laws themselves along the orbit, the mu -> inf
+limit (the thesis's no-slip pin), a second integrator (scipy DOP853 with its own event location)
+and the two simulators (compiled C engine and CasADi) against each other."""
+import numpy as np
+import pytest
+
+from climb.planner.sim.accuracy import reference_map
+from climb.planner.sim.model import load_model
+from climb.planner.sim.poincare import Section, poincare_map
+from climb.planner.sim.shooting import find_fixed_point
+
+
+@pytest.fixture(scope="module")
+def dsac():
+    return load_model("dsac")
+
+
+def _params(m, mu, omega=10.0):
+    return m.with_params({"I1": 1e-3, "omega": omega, "mu_wall": mu})
+
+
+def _gait(m, mu, omega=10.0):
+    p = _params(m, mu, omega)
+    sec = Section(m, "release_sliding")
+    # the attractor from a start near the no-slip gait, then Newton on it
+    s = np.array([0.47, -2.4, 0.0, 3.5])
+    r = poincare_map(m, sec, s, p, leaps=200)
+    assert r.ok, r.message
+    orb = find_fixed_point(m, "release_sliding", p, guesses=[r.s])
+    assert orb is not None
+    return sec, p, orb
+
+
+def test_the_slipping_gait_at_mu_08_obeys_the_contact_laws_along_its_orbit(dsac):
+    sec, p, orb = _gait(dsac, 0.8)
+    mu = 0.8
+    r = poincare_map(dsac, sec, orb.points[0], p, leaps=1, record=True, engine="casadi")
+    assert r.ok and np.allclose(r.s, orb.points[0], atol=1e-9)
+    phases = [seg.phase for seg in r.trajectory.segments]
+    assert any("slip" in ph for ph in phases), phases        # the stance slides at mu = 0.8
+    for seg in r.trajectory.segments:
+        if seg.phase == "flight":
+            continue
+        f = dsac.f(f"{seg.phase}_contact_force")
+        lam = np.array([np.array(f(x, p)[1]).ravel() for x in seg.x[:-1]])   # end event excluded
+        ln, lt = lam[:, 0], lam[:, 1]
+        assert np.all(ln <= 1e-9), "the wall pulls"
+        if "slip" in seg.phase:
+            s = 1 if seg.phase.endswith("pos") else -1
+            # on the cone's edge, against the sliding
+            assert np.allclose(lt, -s * mu * ln, rtol=1e-9, atol=1e-12)
+            v = np.array([x[4] for x in seg.x[1:-1]])          # y_dot: the tip's velocity along the wall
+            assert np.all(s * v > 0)
+        else:
+            assert np.all(np.abs(lt) <= mu * np.abs(ln) * (1 + 1e-9) + 1e-12)
+    # after the release the tip's acceleration points away from the take-off wall
+    rel = [e for e in r.trajectory.events if e.guard in sec.members][0]
+    xdd = np.array(dsac.f("flight_rhs")(rel.x_plus, p)).ravel()
+    assert xdd[3] >= -1e-9 and rel.x_plus[3] == pytest.approx(0.0, abs=1e-15)
+
+
+def test_the_friction_gait_is_the_same_by_three_integrations(dsac):
+    """compiled engine, CasADi flows and scipy DOP853 (its own event location) on one map."""
+    sec, p, orb = _gait(dsac, 0.8)
+    s = orb.points[0] + np.array([1e-3, -1e-2, 1e-3, 1e-3])
+    a = poincare_map(dsac, sec, s, p, leaps=3, engine="compiled")
+    b = poincare_map(dsac, sec, s, p, leaps=3, engine="casadi")
+    c, outcome, names = reference_map(dsac, sec, s, p, leaps=3)
+    assert a.ok and b.ok and outcome == "completed"
+    assert np.allclose(a.s, b.s, rtol=0, atol=1e-9)
+    assert np.allclose(a.s, c, rtol=0, atol=1e-7)
+    assert [e.guard for e in a.trajectory.events] == names
+
+
+def test_large_friction_meets_painleves_paradox_at_the_cone(dsac):
+    """mu = 10 at omega = 10: near the release the sticking force reaches the cone where the slip
+    mode's normal compliance n^T A M^-1 A^T (n - s mu t) is negative (computed here by numpy from
+    the mass matrix): the rigid Coulomb model has no unique continuation and the run says so; at
+    mu = 3 the same compliance is positive and the gait slides into its release."""
+    sec = Section(dsac, "release_sliding")
+    s0 = np.array([0.47, -2.4, 0.0, 3.5])
+    A = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])     # the tip (x, y) in the coordinates (x, y, theta)
+    n, t = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    for mu, painleve in ((10.0, True), (3.0, False)):
+        p = _params(dsac, mu)
+        r = poincare_map(dsac, sec, s0, p, leaps=3, engine="casadi")
+        begins = [e for e in r.trajectory.events if e.guard.endswith(("_begins", "_painleve"))]
+        assert begins, [e.guard for e in r.trajectory.events]
+        e = begins[0]
+        side = 1.0 if "_pos_" in e.guard else -1.0
+        M = np.array(dsac.f("stance_mass_matrix")(e.x_minus, p))
+        W = n @ A @ np.linalg.solve(M, A.T) @ (n - side * mu * t)
+        assert (W <= 0) == painleve
+        assert (r.outcome == "painleve_paradox") == painleve and (r.ok != painleve)
+
+
+def test_infinite_friction_disables_every_slip_mode(dsac):
+    """mu = inf (the default): no derived mode is ever entered and the map equals the spec's."""
+    p = _params(dsac, np.inf)
+    sec = Section(dsac, "release")
+    r = poincare_map(dsac, sec, np.array([0.47, -2.42, 3.50]), p, leaps=20)
+    assert r.ok and all("slip" not in e.guard and "slip" not in (e.next_phase or "") for e in r.trajectory.events)
