@@ -146,7 +146,7 @@ class ModelContext:
             if m.group(1):
                 ndp = self.ndphase(ph.name)
                 pins = [type("Pin", (), {"A": a, "bias": b, "name": f"c{i}"})
-                        for i, (kind, a, b) in enumerate(ndp.contacts) if kind == "pin"]
+                        for i, (kind, a, b, *_rest) in enumerate(ndp.contacts) if kind == "pin"]
                 qdd, _ = self.accelerations(ph, ndp.M, ndp.h, pins)
             else:
                 qdd, _ = self.accelerations(ph)
