@@ -22,7 +22,7 @@ import casadi as ca
 from .emit import _TEMPLATES as TEMPLATES, mark_unused_parameters
 from .sxrewrite import hoist_parameters, share_trigonometry
 
-ENGINE_VERSION = "3"
+ENGINE_VERSION = "4"
 
 # outcomes every engine has besides the model's own (guard outcomes, at-entry outcomes, timeouts)
 GENERIC_OUTCOMES = ["left_friction_cone", "integration_failed", "mass_matrix_not_positive_definite",
@@ -70,6 +70,12 @@ def engine_functions(name: str, funcs: dict, desc: dict) -> list:
         add(f"{ph}_mass", [x, p], ["x", "p"], [funcs[f"{ph}_mass_matrix"](x, p)], ["M"])
         add(f"{ph}_guards", [x, p], ["x", "p"], [ca.vertcat(*gv)], ["g"])
         add(f"{ph}_fg", [xs, pext], ["x", "pc"], [f_main, g_main], ["xdot", "g"])
+        # the guards' rates dg/dt = grad g . xdot at a step end, from f there (the engine has it):
+        # with the values they give each guard's cubic Hermite interpolant over a step, where a
+        # guard that crosses zero and comes back inside the step shows (hybrid.graze_suspect)
+        xdot = ca.SX.sym("xdot", nx)
+        gr = [ca.mtimes(ca.reshape(funcs[f"guard_{g}_jac"](x, p), 1, -1), xdot) for g in guards] or [ca.SX.zeros(1)]
+        add(f"{ph}_rates", [x, xdot, p], ["x", "xdot", "p"], [ca.vertcat(*gr)], ["dg_dt"])
         ts = funcs.get(f"{ph}_time_scale")
         tsv = ts(p) if ts is not None else scales(p)[1]
         md = funcs.get(f"{ph}_max_duration")

@@ -44,7 +44,7 @@ extern "C" {
 #endif
 #endif
 
-#define DSAC_FOURIER_ENGINE_VERSION 3
+#define DSAC_FOURIER_ENGINE_VERSION 4
 #define DSAC_FOURIER_NP 17
 /* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
 #define DSAC_FOURIER_NPC_MAX 45
@@ -64,7 +64,7 @@ extern "C" {
 #define DSAC_FOURIER_SZ_W 38
 #define DSAC_FOURIER_N_STAGE_STATES 1      /* the stage states are kept for the variational equations only */
 #else
-#define DSAC_FOURIER_SZ_ARG 2
+#define DSAC_FOURIER_SZ_ARG 3
 #define DSAC_FOURIER_SZ_RES 2
 #define DSAC_FOURIER_SZ_IW 1
 #define DSAC_FOURIER_SZ_W 86
@@ -134,6 +134,8 @@ typedef struct {
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
     long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
+    casadi_real first_step;  /* each phase's first step, in units of its time scale (1/12) */
+    casadi_real max_step;    /* the largest step, in units of the phase's time scale; <= 0: unbounded */
 } dsac_fourier_options;
 
 typedef struct {
@@ -175,6 +177,10 @@ typedef struct {
     casadi_real jac2[DSAC_FOURIER_NX_MAX * DSAC_FOURIER_NX_MAX];
     casadi_real dg[DSAC_FOURIER_NX_MAX];
     casadi_real mass[3 * 3];
+    /* guard rates dg/dt at the start and the end of the step, and at a point inside it (the
+     * graze check: a guard that crosses zero and comes back inside one step) */
+    casadi_real r[DSAC_FOURIER_NG_MAX], rnew[DSAC_FOURIER_NG_MAX], rtmp[DSAC_FOURIER_NG_MAX];
+    casadi_real ftmp[DSAC_FOURIER_NXA_MAX];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -216,7 +222,8 @@ extern const char* const dsac_fourier_section_names[DSAC_FOURIER_N_SECTIONS];
 extern const int dsac_fourier_section_ns[DSAC_FOURIER_N_SECTIONS];
 extern const int dsac_fourier_section_phase[DSAC_FOURIER_N_SECTIONS];
 
-/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry */
+/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry, first step
+ * 1/12 of the phase's time scale, no largest step */
 void dsac_fourier_default_options(dsac_fourier_options* opt);
 /* sizeof(dsac_fourier_workspace), for callers that allocate it themselves (ctypes) */
 long dsac_fourier_workspace_size(void);

@@ -72,7 +72,9 @@ extern "C" {
 #define casadi_f26 CASADI_PREFIX(f26)
 #define casadi_f27 CASADI_PREFIX(f27)
 #define casadi_f28 CASADI_PREFIX(f28)
+#define casadi_f29 CASADI_PREFIX(f29)
 #define casadi_f3 CASADI_PREFIX(f3)
+#define casadi_f30 CASADI_PREFIX(f30)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
@@ -1885,8 +1887,110 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_flight_fg_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_fourier_e_flight_times:(p[17])->(ts_tmax[2]) */
+/* dsac_fourier_e_flight_rates:(x[7],xdot[7],p[17])->(dg_dt[2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1][0];
+  a1=(-a0);
+  if (res[0]!=0) res[0][0]=a1;
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_fourier_e_flight_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_fourier_e_flight_rates_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_fourier_e_flight_rates_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_fourier_e_flight_rates_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_fourier_e_flight_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_fourier_e_flight_rates_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_fourier_e_flight_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_fourier_e_flight_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_fourier_e_flight_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_fourier_e_flight_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_fourier_e_flight_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_fourier_e_flight_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "xdot";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_fourier_e_flight_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_fourier_e_flight_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_fourier_e_flight_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_fourier_e_flight_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_fourier_e_flight_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_fourier_e_flight_times:(p[17])->(ts_tmax[2]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1901,7 +2005,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_flight_times_alloc_mem(void) {
@@ -1986,7 +2090,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_flight_times_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_fourier_e_stance_pre:(p[17])->(c[24]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2084,7 +2188,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_pre_alloc_mem(void) {
@@ -2169,7 +2273,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_pre_work_bytes(casadi_int *sz_arg
 }
 
 /* dsac_fourier_e_stance_f:(x[8],pc[41])->(xdot[8]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2303,7 +2407,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_f_alloc_mem(void) {
@@ -2390,7 +2494,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_f_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_fourier_e_stance_jac:(x[7],p[17])->(df_dx[7x7]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2653,7 +2757,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_jac_alloc_mem(void) {
@@ -2740,7 +2844,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_jac_work_bytes(casadi_int *sz_arg
 }
 
 /* dsac_fourier_e_stance_mass:(x[7],p[17])->(M[3x3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2832,7 +2936,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_mass_alloc_mem(void) {
@@ -2919,7 +3023,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_mass_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_fourier_e_stance_guards:(x[7],p[17])->(g[2]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3095,7 +3199,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_guards_alloc_mem(void) {
@@ -3182,7 +3286,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_guards_work_bytes(casadi_int *sz_
 }
 
 /* dsac_fourier_e_stance_fg:(x[8],pc[41])->(xdot[8],g[2]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3350,7 +3454,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_fg_alloc_mem(void) {
@@ -3438,8 +3542,372 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_fg_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
+/* dsac_fourier_e_stance_rates:(x[7],xdot[7],p[17])->(dg_dt[2]) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55;
+  a00=arg[0][6];
+  a01=CLIMB_F(cos)(a00);
+  a02=arg[1][6];
+  a03=(a01*a02);
+  if (res[0]!=0) res[0][0]=a03;
+  a03=arg[0][2];
+  a04=CLIMB_F(cos)(a03);
+  a05=arg[2][2];
+  a06=arg[2][1];
+  a07=(a05*a06);
+  a08=arg[0][5];
+  a09=casadi_sq(a08);
+  a10=(a07*a09);
+  a11=arg[2][3];
+  a12=arg[2][0];
+  a13=(a11*a12);
+  a14=(a13*a09);
+  a10=(a10+a14);
+  a14=arg[2][8];
+  a15=(a14*a05);
+  a15=(a15*a06);
+  a16=(a13*a04);
+  a17=arg[2][4];
+  a18=(a17*a06);
+  a19=arg[2][10];
+  a20=CLIMB_F(sin)(a00);
+  a21=(a19*a20);
+  a22=(a03+a21);
+  a23=arg[2][11];
+  a24=CLIMB_R(3.);
+  a25=(a24*a00);
+  a26=CLIMB_F(sin)(a25);
+  a27=(a23*a26);
+  a22=(a22+a27);
+  a28=arg[2][13];
+  a29=CLIMB_R(5.);
+  a00=(a29*a00);
+  a30=CLIMB_F(sin)(a00);
+  a31=(a28*a30);
+  a22=(a22+a31);
+  a32=arg[2][12];
+  a25=CLIMB_F(cos)(a25);
+  a33=(a32*a25);
+  a22=(a22+a33);
+  a34=arg[2][14];
+  a00=CLIMB_F(cos)(a00);
+  a35=(a34*a00);
+  a22=(a22+a35);
+  a36=CLIMB_F(cos)(a22);
+  a37=(a18*a36);
+  a16=(a16-a37);
+  a37=(a07*a04);
+  a16=(a16+a37);
+  a37=arg[2][5];
+  a38=arg[2][6];
+  a37=(a37+a38);
+  a39=casadi_sq(a11);
+  a39=(a39*a12);
+  a37=(a37+a39);
+  a39=casadi_sq(a17);
+  a39=(a39*a06);
+  a37=(a37+a39);
+  a40=casadi_sq(a05);
+  a40=(a40*a06);
+  a37=(a37+a40);
+  a40=-CLIMB_R(2.);
+  a40=(a40*a17);
+  a40=(a40*a05);
+  a40=(a40*a06);
+  a27=(a21+a27);
+  a27=(a27+a31);
+  a27=(a27+a33);
+  a27=(a27+a35);
+  a35=CLIMB_F(cos)(a27);
+  a33=(a40*a35);
+  a37=(a37+a33);
+  a33=(a16/a37);
+  a31=(a15*a33);
+  a10=(a10+a31);
+  a11=(a11*a14);
+  a11=(a11*a12);
+  a12=(a11*a33);
+  a10=(a10+a12);
+  a04=(a04*a10);
+  a10=CLIMB_R(2.);
+  a10=(a10*a17);
+  a12=(a10*a06);
+  a31=arg[2][9];
+  a12=(a12*a31);
+  a41=(a12*a08);
+  a42=(a19*a01);
+  a43=(a24*a23);
+  a44=(a43*a25);
+  a42=(a42+a44);
+  a44=(a29*a28);
+  a45=(a44*a00);
+  a42=(a42+a45);
+  a45=-CLIMB_R(3.);
+  a45=(a45*a32);
+  a46=(a45*a26);
+  a42=(a42+a46);
+  a46=-CLIMB_R(5.);
+  a46=(a46*a34);
+  a47=(a46*a30);
+  a42=(a42+a47);
+  a47=(a41*a42);
+  a48=casadi_sq(a31);
+  a49=(a18*a48);
+  a50=casadi_sq(a42);
+  a51=(a49*a50);
+  a47=(a47+a51);
+  a09=(a18*a09);
+  a47=(a47+a09);
+  a14=(a17*a14);
+  a14=(a14*a06);
+  a09=(a14*a33);
+  a47=(a47+a09);
+  a47=(a36*a47);
+  a22=CLIMB_F(sin)(a22);
+  a09=-CLIMB_R(9.);
+  a51=(a09*a23);
+  a52=(a51*a26);
+  a52=(a52-a21);
+  a21=-CLIMB_R(25.);
+  a53=(a21*a28);
+  a54=(a53*a30);
+  a52=(a52+a54);
+  a09=(a09*a32);
+  a54=(a09*a25);
+  a52=(a52+a54);
+  a21=(a21*a34);
+  a54=(a21*a00);
+  a52=(a52+a54);
+  a54=(a49*a52);
+  a38=(a38*a48);
+  a55=(a38*a52);
+  a03=CLIMB_F(sin)(a03);
+  a11=(a11*a03);
+  a55=(a55+a11);
+  a14=(a14*a22);
+  a55=(a55-a14);
+  a39=(a39*a48);
+  a14=(a39*a52);
+  a55=(a55+a14);
+  a15=(a15*a03);
+  a55=(a55+a15);
+  a17=(a17*a05);
+  a17=(a17*a06);
+  a17=(a17*a48);
+  a52=(a17*a52);
+  a48=(a52*a35);
+  a55=(a55-a48);
+  a50=(a17*a50);
+  a27=CLIMB_F(sin)(a27);
+  a48=(a50*a27);
+  a55=(a55+a48);
+  a10=(a10*a05);
+  a10=(a10*a06);
+  a10=(a10*a31);
+  a31=(a10*a08);
+  a06=(a31*a42);
+  a05=(a06*a27);
+  a55=(a55+a05);
+  a55=(a55/a37);
+  a05=(a18*a55);
+  a54=(a54-a05);
+  a54=(a22*a54);
+  a47=(a47+a54);
+  a04=(a04-a47);
+  a54=(a07*a55);
+  a05=(a13*a55);
+  a54=(a54+a05);
+  a54=(a03*a54);
+  a04=(a04-a54);
+  a54=arg[1][2];
+  a04=(a04*a54);
+  a08=(a08+a08);
+  a07=(a07*a03);
+  a13=(a13*a03);
+  a07=(a07+a13);
+  a18=(a18*a22);
+  a07=(a07-a18);
+  a08=(a08*a07);
+  a07=(a42*a22);
+  a12=(a12*a07);
+  a08=(a08-a12);
+  a12=(a27*a33);
+  a07=(a42*a12);
+  a10=(a10*a07);
+  a08=(a08+a10);
+  a10=arg[1][5];
+  a08=(a08*a10);
+  a04=(a04+a08);
+  a31=(a31*a12);
+  a41=(a41*a22);
+  a31=(a31-a41);
+  a42=(a42+a42);
+  a12=(a17*a12);
+  a22=(a49*a22);
+  a12=(a12-a22);
+  a42=(a42*a12);
+  a31=(a31+a42);
+  a46=(a46*a31);
+  a49=(a49*a36);
+  a36=(a35*a33);
+  a17=(a17*a36);
+  a49=(a49-a17);
+  a39=(a39*a33);
+  a49=(a49+a39);
+  a38=(a38*a33);
+  a49=(a49+a38);
+  a53=(a53*a49);
+  a46=(a46+a53);
+  a06=(a06*a33);
+  a50=(a50*a33);
+  a06=(a06+a50);
+  a35=(a35*a06);
+  a55=(a55/a37);
+  a55=(a55*a16);
+  a40=(a40*a55);
+  a52=(a52*a33);
+  a40=(a40+a52);
+  a27=(a27*a40);
+  a35=(a35+a27);
+  a35=(a35-a47);
+  a28=(a28*a35);
+  a46=(a46+a28);
+  a00=(a00*a46);
+  a44=(a44*a31);
+  a21=(a21*a49);
+  a44=(a44+a21);
+  a34=(a34*a35);
+  a44=(a44+a34);
+  a30=(a30*a44);
+  a00=(a00-a30);
+  a29=(a29*a00);
+  a00=(a19*a31);
+  a20=(a20*a00);
+  a29=(a29-a20);
+  a45=(a45*a31);
+  a51=(a51*a49);
+  a45=(a45+a51);
+  a23=(a23*a35);
+  a45=(a45+a23);
+  a25=(a25*a45);
+  a43=(a43*a31);
+  a09=(a09*a49);
+  a43=(a43+a09);
+  a32=(a32*a35);
+  a43=(a43+a32);
+  a26=(a26*a43);
+  a25=(a25-a26);
+  a24=(a24*a25);
+  a29=(a29+a24);
+  a35=(a19*a35);
+  a19=(a19*a49);
+  a35=(a35-a19);
+  a01=(a01*a35);
+  a29=(a29+a01);
+  a29=(a29*a02);
+  a04=(a04+a29);
+  if (res[0]!=0) res[0][1]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f14(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_rates_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_rates_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_fourier_e_stance_rates_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_fourier_e_stance_rates_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_fourier_e_stance_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_fourier_e_stance_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_fourier_e_stance_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_fourier_e_stance_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_fourier_e_stance_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_fourier_e_stance_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "xdot";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_fourier_e_stance_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_fourier_e_stance_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_fourier_e_stance_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* dsac_fourier_e_stance_times:(p[17])->(ts_tmax[2]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3454,7 +3922,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_times_alloc_mem(void) {
@@ -3539,7 +4007,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_times_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_fourier_e_stance_contact:(x[7],p[17])->(nt[2]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3741,7 +4209,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_contact_alloc_mem(void) {
@@ -3828,7 +4296,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_stance_contact_work_bytes(casadi_int *sz
 }
 
 /* dsac_fourier_e_guard_fall_back_jac:(x[7],p[17])->(dg_dx[1x7]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3847,7 +4315,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_guard_fall_back_jac_alloc_mem(void) {
@@ -3934,7 +4402,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_guard_fall_back_jac_work_bytes(casadi_in
 }
 
 /* dsac_fourier_e_guard_impact_jac:(x[7],p[17])->(dg_dx[1x7]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3953,7 +4421,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_guard_impact_jac_alloc_mem(void) {
@@ -4040,7 +4508,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_guard_impact_jac_work_bytes(casadi_int *
 }
 
 /* dsac_fourier_e_reset_impact:(x[7],p[17])->(x_plus[7]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4160,7 +4628,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_impact_alloc_mem(void) {
@@ -4247,7 +4715,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_impact_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_fourier_e_reset_impact_jac:(x[7],p[17])->(dR_dx[7x7]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4472,7 +4940,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_impact_jac_alloc_mem(void) {
@@ -4559,7 +5027,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_impact_jac_work_bytes(casadi_int *
 }
 
 /* dsac_fourier_e_guard_motor_phase_jac:(x[7],p[17])->(dg_dx[1x7]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4578,7 +5046,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_guard_motor_phase_jac_alloc_mem(void) {
@@ -4665,7 +5133,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_guard_motor_phase_jac_work_bytes(casadi_
 }
 
 /* dsac_fourier_e_reset_motor_phase:(x[7],p[17])->(x_plus[7]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4688,7 +5156,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_motor_phase_alloc_mem(void) {
@@ -4775,7 +5243,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_motor_phase_work_bytes(casadi_int 
 }
 
 /* dsac_fourier_e_reset_motor_phase_jac:(x[7],p[17])->(dR_dx[7x7]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -4836,7 +5304,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_motor_phase_jac_alloc_mem(void) {
@@ -4923,7 +5391,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_motor_phase_jac_work_bytes(casadi_
 }
 
 /* dsac_fourier_e_guard_release_jac:(x[7],p[17])->(dg_dx[1x7]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5195,7 +5663,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_guard_release_jac_alloc_mem(void) {
@@ -5282,7 +5750,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_guard_release_jac_work_bytes(casadi_int 
 }
 
 /* dsac_fourier_e_reset_release:(x[7],p[17])->(x_plus[7]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5305,7 +5773,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_release_alloc_mem(void) {
@@ -5392,7 +5860,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_release_work_bytes(casadi_int *sz_
 }
 
 /* dsac_fourier_e_reset_release_jac:(x[7],p[17])->(dR_dx[7x7]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -5453,7 +5921,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_release_jac_alloc_mem(void) {
@@ -5540,7 +6008,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_reset_release_jac_work_bytes(casadi_int 
 }
 
 /* dsac_fourier_e_section_release_to:(s[3],p[17])->(x[7],dx_ds[7x3]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5584,7 +6052,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_section_release_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_section_release_to_alloc_mem(void) {
@@ -5673,7 +6141,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_section_release_to_work_bytes(casadi_int
 }
 
 /* dsac_fourier_e_section_release_from:(x[7],p[17])->(s[3],ds_dx[3x7]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5711,7 +6179,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_section_release_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_section_release_from_alloc_mem(void) {
@@ -5800,7 +6268,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_section_release_from_work_bytes(casadi_i
 }
 
 /* dsac_fourier_e_section_phase_to:(s[2],p[17])->(x[7],dx_ds[7x2]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5837,7 +6305,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_section_phase_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_section_phase_to_alloc_mem(void) {
@@ -5926,7 +6394,7 @@ CASADI_SYMBOL_EXPORT int dsac_fourier_e_section_phase_to_work_bytes(casadi_int *
 }
 
 /* dsac_fourier_e_section_phase_from:(x[7],p[17])->(s[2],ds_dx[2x7]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5955,7 +6423,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_section_phase_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_fourier_e_section_phase_from_alloc_mem(void) {

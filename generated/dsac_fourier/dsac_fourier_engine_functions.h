@@ -143,6 +143,27 @@ int dsac_fourier_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define dsac_fourier_e_flight_fg_SZ_RES 2
 #define dsac_fourier_e_flight_fg_SZ_IW 0
 #define dsac_fourier_e_flight_fg_SZ_W 0
+int dsac_fourier_e_flight_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_fourier_e_flight_rates_alloc_mem(void);
+int dsac_fourier_e_flight_rates_init_mem(int mem);
+void dsac_fourier_e_flight_rates_free_mem(int mem);
+int dsac_fourier_e_flight_rates_checkout(void);
+void dsac_fourier_e_flight_rates_release(int mem);
+void dsac_fourier_e_flight_rates_incref(void);
+void dsac_fourier_e_flight_rates_decref(void);
+casadi_int dsac_fourier_e_flight_rates_n_in(void);
+casadi_int dsac_fourier_e_flight_rates_n_out(void);
+casadi_real dsac_fourier_e_flight_rates_default_in(casadi_int i);
+const char* dsac_fourier_e_flight_rates_name_in(casadi_int i);
+const char* dsac_fourier_e_flight_rates_name_out(casadi_int i);
+const casadi_int* dsac_fourier_e_flight_rates_sparsity_in(casadi_int i);
+const casadi_int* dsac_fourier_e_flight_rates_sparsity_out(casadi_int i);
+int dsac_fourier_e_flight_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_fourier_e_flight_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_fourier_e_flight_rates_SZ_ARG 3
+#define dsac_fourier_e_flight_rates_SZ_RES 1
+#define dsac_fourier_e_flight_rates_SZ_IW 0
+#define dsac_fourier_e_flight_rates_SZ_W 0
 int dsac_fourier_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_fourier_e_flight_times_alloc_mem(void);
 int dsac_fourier_e_flight_times_init_mem(int mem);
@@ -290,6 +311,27 @@ int dsac_fourier_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define dsac_fourier_e_stance_fg_SZ_RES 2
 #define dsac_fourier_e_stance_fg_SZ_IW 0
 #define dsac_fourier_e_stance_fg_SZ_W 0
+int dsac_fourier_e_stance_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_fourier_e_stance_rates_alloc_mem(void);
+int dsac_fourier_e_stance_rates_init_mem(int mem);
+void dsac_fourier_e_stance_rates_free_mem(int mem);
+int dsac_fourier_e_stance_rates_checkout(void);
+void dsac_fourier_e_stance_rates_release(int mem);
+void dsac_fourier_e_stance_rates_incref(void);
+void dsac_fourier_e_stance_rates_decref(void);
+casadi_int dsac_fourier_e_stance_rates_n_in(void);
+casadi_int dsac_fourier_e_stance_rates_n_out(void);
+casadi_real dsac_fourier_e_stance_rates_default_in(casadi_int i);
+const char* dsac_fourier_e_stance_rates_name_in(casadi_int i);
+const char* dsac_fourier_e_stance_rates_name_out(casadi_int i);
+const casadi_int* dsac_fourier_e_stance_rates_sparsity_in(casadi_int i);
+const casadi_int* dsac_fourier_e_stance_rates_sparsity_out(casadi_int i);
+int dsac_fourier_e_stance_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_fourier_e_stance_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_fourier_e_stance_rates_SZ_ARG 3
+#define dsac_fourier_e_stance_rates_SZ_RES 1
+#define dsac_fourier_e_stance_rates_SZ_IW 0
+#define dsac_fourier_e_stance_rates_SZ_W 0
 int dsac_fourier_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_fourier_e_stance_times_alloc_mem(void);
 int dsac_fourier_e_stance_times_init_mem(int mem);

@@ -251,7 +251,7 @@ typedef int (*fn_t)(const casadi_real**, casadi_real**, casadi_int*, casadi_real
 
 typedef struct {
     int nx, nxa, ng, has_work, clock_index, timeout, n_contact, nq;
-    fn_t f, fg, jac, guards, times, contact, mass, pre;
+    fn_t f, fg, jac, guards, times, contact, mass, pre, rates;
     int guard_ids[DTAR_NG_MAX];
 } phase_info;
 
@@ -259,7 +259,7 @@ static const phase_info PHASES[DTAR_N_PHASES] = {
     { 2, 2, 0, 0, -1, 1, 0, 1,
       dtar_e_rotation_f, dtar_e_rotation_fg, FULL_ONLY(dtar_e_rotation_jac), dtar_e_rotation_guards,
       FULL_ONLY(dtar_e_rotation_times), NULL,
-      FULL_ONLY(dtar_e_rotation_mass), dtar_e_rotation_pre,
+      FULL_ONLY(dtar_e_rotation_mass), dtar_e_rotation_pre, FULL_ONLY(dtar_e_rotation_rates),
       { -1 } }
 };
 
@@ -310,10 +310,6 @@ const char* const dtar_phase_names[DTAR_N_PHASES] = {
 };
 const int dtar_phase_nx[DTAR_N_PHASES] = { 2 };
 
-#ifndef DTAR_RT_ONLY
-/* initial step: the phase's time scale over 12 (as planner.sim.integrate's fixed step) */
-static const casadi_real STEPS_PER_TIME_SCALE = 12.0;
-#endif
 /* a disarmed guard is moved just off its surface, to the side it fires from (hybrid.py: 1e-300) */
 #define TINY ((casadi_real)1e-300 > 0 ? (casadi_real)1e-300 : (casadi_real)1e-37)
 
@@ -328,6 +324,9 @@ void dtar_default_options(dtar_options* opt) {
     opt->friction = -1;
     opt->strict_entry = 1;
     opt->max_steps = 100000;
+    /* the first step: the phase's time scale over 12 (as planner.sim.integrate's fixed step) */
+    opt->first_step = (casadi_real)1 / (casadi_real)12;
+    opt->max_step = 0;
 }
 
 long dtar_workspace_size(void) { return (long)sizeof(dtar_workspace); }
@@ -341,6 +340,7 @@ static int call1(dtar_workspace* ws, fn_t f, const casadi_real* a0, const casadi
     ws->res[1] = r1;
     return f(ws->arg, ws->res, ws->iw, ws->w, 0);
 }
+
 
 /* ws->pc = [p; pre(p)] for phase ph: once at every phase start (run_phase, and each entry of the
  * real-time stepper), before any rhs() or rk_step() of that phase */
@@ -549,8 +549,8 @@ typedef struct {
 static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const phase_info* ph,
                            const casadi_real* p, const int* active, int disarm, int var, int ns) {
     phase_end r;
-    casadi_real ts_tmax[2], t = 0, h, tmax;
-    int i, rejected = 0, n = ph->nxa;
+    casadi_real ts_tmax[2], t = 0, h, hmax, tmax;
+    int i, rejected = 0, n = ph->nxa, n_active = 0;
     long steps = 0;
     r.guard = -1;
     r.outcome = DTAR_COMPLETED;
@@ -565,7 +565,9 @@ static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const ph
         return r;
     }
     call1(ws, ph->times, p, NULL, ts_tmax, NULL);
-    h = ts_tmax[0] / STEPS_PER_TIME_SCALE;
+    h = ts_tmax[0] * opt->first_step;
+    hmax = opt->max_step > 0 ? opt->max_step * ts_tmax[0] : 0;
+    if (hmax > 0 && h > hmax) h = hmax;
     tmax = ts_tmax[1];
     if (!(h > 0) || !isfinite(tmax)) {
         r.outcome = DTAR_INTEGRATION_FAILED;
@@ -578,9 +580,11 @@ static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const ph
         r.outcome = DTAR_INVALID_INPUT;
         return r;
     }
+    for (i = 0; i < ph->ng; i++) n_active += active[i] != 0;
     while (t < tmax) {
         casadi_real err, best = -1;
-        int hit = -1, fric = 0;
+        int hit = -1, fric = 0, grazed = 0, which = -1;
+
         if (steps >= opt->max_steps) {
             /* bounded work whatever the parameters (hybrid.py: MAX_STEPS_PER_PHASE); compared
              * before the count grows, so that no max_steps can overflow it */
@@ -607,8 +611,7 @@ static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const ph
         }
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
             fric = 1;
-        if (hit >= 0 || fric) {
-            int which = -1;
+        if (hit >= 0 || grazed || fric) {
             dense_prepare(ws, ph, ws->y, ws->ynew, h);
             if (fric) {
                 casadi_real th = locate_friction(ws, ph, ws->y, p, opt->friction);
@@ -617,6 +620,10 @@ static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const ph
                     which = -1;
                 }
             }
+        }
+        if (best >= 0) {
+            /* the first event in the step (a graze whose crossing fails its enabling condition
+             * leaves none: the step is accepted) */
             record_inside(ws, ph, t, h, best);
             if (best == 0) {
                 /* on the guard at the step start */
@@ -652,6 +659,7 @@ static phase_end run_phase(dtar_workspace* ws, const dtar_options* opt, const ph
             if (fac > 10) fac = 10;
             if (rejected && fac > 1) fac = 1;
             h *= fac;
+            if (hmax > 0 && h > hmax) h = hmax;
             rejected = 0;
         }
     }

@@ -44,7 +44,7 @@ extern "C" {
 #endif
 #endif
 
-#define DTAR_ENGINE_VERSION 3
+#define DTAR_ENGINE_VERSION 4
 #define DTAR_NP 13
 /* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
 #define DTAR_NPC_MAX 16
@@ -64,7 +64,7 @@ extern "C" {
 #define DTAR_SZ_W 5
 #define DTAR_N_STAGE_STATES 1      /* the stage states are kept for the variational equations only */
 #else
-#define DTAR_SZ_ARG 2
+#define DTAR_SZ_ARG 3
 #define DTAR_SZ_RES 2
 #define DTAR_SZ_IW 1
 #define DTAR_SZ_W 7
@@ -122,6 +122,8 @@ typedef struct {
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
     long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
+    casadi_real first_step;  /* each phase's first step, in units of its time scale (1/12) */
+    casadi_real max_step;    /* the largest step, in units of the phase's time scale; <= 0: unbounded */
 } dtar_options;
 
 typedef struct {
@@ -163,6 +165,10 @@ typedef struct {
     casadi_real jac2[DTAR_NX_MAX * DTAR_NX_MAX];
     casadi_real dg[DTAR_NX_MAX];
     casadi_real mass[1 * 1];
+    /* guard rates dg/dt at the start and the end of the step, and at a point inside it (the
+     * graze check: a guard that crosses zero and comes back inside one step) */
+    casadi_real r[DTAR_NG_MAX], rnew[DTAR_NG_MAX], rtmp[DTAR_NG_MAX];
+    casadi_real ftmp[DTAR_NXA_MAX];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -200,7 +206,8 @@ extern const casadi_real dtar_param_defaults[DTAR_NP];
 extern const char* const dtar_phase_names[DTAR_N_PHASES];
 extern const int dtar_phase_nx[DTAR_N_PHASES];
 
-/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry */
+/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry, first step
+ * 1/12 of the phase's time scale, no largest step */
 void dtar_default_options(dtar_options* opt);
 /* sizeof(dtar_workspace), for callers that allocate it themselves (ctypes) */
 long dtar_workspace_size(void);

@@ -143,6 +143,27 @@ int dtar_e_rotation_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define dtar_e_rotation_fg_SZ_RES 2
 #define dtar_e_rotation_fg_SZ_IW 0
 #define dtar_e_rotation_fg_SZ_W 0
+int dtar_e_rotation_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dtar_e_rotation_rates_alloc_mem(void);
+int dtar_e_rotation_rates_init_mem(int mem);
+void dtar_e_rotation_rates_free_mem(int mem);
+int dtar_e_rotation_rates_checkout(void);
+void dtar_e_rotation_rates_release(int mem);
+void dtar_e_rotation_rates_incref(void);
+void dtar_e_rotation_rates_decref(void);
+casadi_int dtar_e_rotation_rates_n_in(void);
+casadi_int dtar_e_rotation_rates_n_out(void);
+casadi_real dtar_e_rotation_rates_default_in(casadi_int i);
+const char* dtar_e_rotation_rates_name_in(casadi_int i);
+const char* dtar_e_rotation_rates_name_out(casadi_int i);
+const casadi_int* dtar_e_rotation_rates_sparsity_in(casadi_int i);
+const casadi_int* dtar_e_rotation_rates_sparsity_out(casadi_int i);
+int dtar_e_rotation_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dtar_e_rotation_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dtar_e_rotation_rates_SZ_ARG 3
+#define dtar_e_rotation_rates_SZ_RES 1
+#define dtar_e_rotation_rates_SZ_IW 0
+#define dtar_e_rotation_rates_SZ_W 0
 int dtar_e_rotation_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dtar_e_rotation_times_alloc_mem(void);
 int dtar_e_rotation_times_init_mem(int mem);

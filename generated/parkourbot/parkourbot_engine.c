@@ -249,7 +249,7 @@ typedef int (*fn_t)(const casadi_real**, casadi_real**, casadi_int*, casadi_real
 
 typedef struct {
     int nx, nxa, ng, has_work, clock_index, timeout, n_contact, nq;
-    fn_t f, fg, jac, guards, times, contact, mass, pre;
+    fn_t f, fg, jac, guards, times, contact, mass, pre, rates;
     int guard_ids[PARKOURBOT_NG_MAX];
 } phase_info;
 
@@ -257,12 +257,12 @@ static const phase_info PHASES[PARKOURBOT_N_PHASES] = {
     { 4, 4, 2, 0, -1, 1, 0, 2,
       parkourbot_e_flight_f, parkourbot_e_flight_fg, FULL_ONLY(parkourbot_e_flight_jac), parkourbot_e_flight_guards,
       FULL_ONLY(parkourbot_e_flight_times), NULL,
-      FULL_ONLY(parkourbot_e_flight_mass), parkourbot_e_flight_pre,
+      FULL_ONLY(parkourbot_e_flight_mass), parkourbot_e_flight_pre, FULL_ONLY(parkourbot_e_flight_rates),
       { 1, 3 } },
     { 6, 6, 2, 0, -1, 2, 2, 2,
       parkourbot_e_stance_f, parkourbot_e_stance_fg, FULL_ONLY(parkourbot_e_stance_jac), parkourbot_e_stance_guards,
       FULL_ONLY(parkourbot_e_stance_times), FULL_ONLY(parkourbot_e_stance_contact),
-      FULL_ONLY(parkourbot_e_stance_mass), parkourbot_e_stance_pre,
+      FULL_ONLY(parkourbot_e_stance_mass), parkourbot_e_stance_pre, FULL_ONLY(parkourbot_e_stance_rates),
       { 0, 2 } }
 };
 
@@ -352,10 +352,6 @@ const int parkourbot_section_ns[PARKOURBOT_N_SECTIONS] = { 2 };
 const int parkourbot_section_phase[PARKOURBOT_N_SECTIONS] = { 1 };
 
 static const casadi_real PERIOD = 0.0;
-#ifndef PARKOURBOT_RT_ONLY
-/* initial step: the phase's time scale over 12 (as planner.sim.integrate's fixed step) */
-static const casadi_real STEPS_PER_TIME_SCALE = 12.0;
-#endif
 /* a disarmed guard is moved just off its surface, to the side it fires from (hybrid.py: 1e-300) */
 #define TINY ((casadi_real)1e-300 > 0 ? (casadi_real)1e-300 : (casadi_real)1e-37)
 
@@ -370,6 +366,9 @@ void parkourbot_default_options(parkourbot_options* opt) {
     opt->friction = -1;
     opt->strict_entry = 1;
     opt->max_steps = 100000;
+    /* the first step: the phase's time scale over 12 (as planner.sim.integrate's fixed step) */
+    opt->first_step = (casadi_real)1 / (casadi_real)12;
+    opt->max_step = 0;
 }
 
 long parkourbot_workspace_size(void) { return (long)sizeof(parkourbot_workspace); }
@@ -383,6 +382,17 @@ static int call1(parkourbot_workspace* ws, fn_t f, const casadi_real* a0, const 
     ws->res[1] = r1;
     return f(ws->arg, ws->res, ws->iw, ws->w, 0);
 }
+
+#ifndef PARKOURBOT_RT_ONLY
+static int call3(parkourbot_workspace* ws, fn_t f, const casadi_real* a0, const casadi_real* a1,
+                 const casadi_real* a2, casadi_real* r0) {
+    ws->arg[0] = a0;
+    ws->arg[1] = a1;
+    ws->arg[2] = a2;
+    ws->res[0] = r0;
+    return f(ws->arg, ws->res, ws->iw, ws->w, 0);
+}
+#endif
 
 /* ws->pc = [p; pre(p)] for phase ph: once at every phase start (run_phase, and each entry of the
  * real-time stepper), before any rhs() or rk_step() of that phase */
@@ -513,14 +523,14 @@ static void dense_eval(const parkourbot_workspace* ws, int n, const casadi_real*
     }
 }
 
-/* theta in (0, 1] where local guard li crosses zero on the dense output (Illinois), to 1e-14 of
+/* theta in (0, b] where local guard li crosses zero on the dense output (Illinois), to 1e-14 of
  * the step in double and 1e-5 in float (or where the iterates stop moving by 1e-15, 1e-6): a float
  * guard is rounding noise well before 1e-6 of a step, where Illinois only crawls */
 #define LOCATE_TOL (sizeof(casadi_real) < sizeof(double) ? (casadi_real)1e-5 : (casadi_real)1e-14)
 #define LOCATE_STALL (sizeof(casadi_real) < sizeof(double) ? (casadi_real)1e-6 : (casadi_real)1e-15)
 static casadi_real locate(parkourbot_workspace* ws, const phase_info* ph, const casadi_real* y, const casadi_real* p,
-                          int li, casadi_real ga, casadi_real gb, int max_iter) {
-    casadi_real a = 0, b = 1, fa = ga, fb = gb, c = 1, c_prev = -1;
+                          int li, casadi_real ga, casadi_real gb, casadi_real b, int max_iter) {
+    casadi_real a = 0, fa = ga, fb = gb, c = b, c_prev = -1;
     int side = 0, it;
     if (ga == 0) return 0;
     for (it = 0; it < max_iter; it++) {
@@ -546,6 +556,89 @@ static casadi_real locate(parkourbot_workspace* ws, const phase_info* ph, const 
     }
     return c;
 }
+
+#ifndef PARKOURBOT_RT_ONLY
+static casadi_real sign_of(casadi_real v) { return v > 0 ? 1 : (v < 0 ? -1 : 0); }
+
+/* theta in (0, 1) of a step of size h where a guard with values g0, g1 and rates r0, r1 at the
+ * ends may have crossed zero and come back inside it, else -1 (planner.sim.hybrid.graze_suspect):
+ * on its pre-crossing side at both ends (or starting on zero, as a guard whose phase begins on
+ * its surface), with an interior extremum of the cubic Hermite interpolant that comes within a
+ * quarter of the nearer non-zero end value of zero or beyond (a margin for the interpolant's own
+ * error) */
+static casadi_real graze_suspect(int direction, casadi_real h, casadi_real g0, casadi_real g1, casadi_real r0,
+                                 casadi_real r1) {
+    /* c(s) = g0 + R0 s + a s^2 + b s^3 on s in [0, 1], with the slopes R = h r */
+    casadi_real R0 = h * r0, R1 = h * r1, dg = g1 - g0;
+    casadi_real a = 3 * dg - 2 * R0 - R1, b = R0 + R1 - 2 * dg, roots[2], ends;
+    int nr = 0, k, pass;
+    if (!(h > 0)) return -1;
+    /* c'(s) = R0 + 2 a s + 3 b s^2 = 0 (the two roots without cancellation) */
+    if (b != 0) {
+        casadi_real disc = a * a - 3 * b * R0;
+        if (disc >= 0) {
+            casadi_real q = -(a + (a >= 0 ? 1 : -1) * CLIMB_F(sqrt)(disc));
+            roots[nr++] = q / (3 * b);
+            if (q != 0) roots[nr++] = R0 / q;
+        }
+    } else if (a != 0) {
+        roots[nr++] = -R0 / (2 * a);
+    }
+    if (nr == 2 && roots[1] < roots[0]) {
+        casadi_real tmp = roots[0];
+        roots[0] = roots[1];
+        roots[1] = tmp;
+    }
+    ends = CLIMB_F(fabs)(g1);
+    if (g0 != 0 && CLIMB_F(fabs)(g0) < ends) ends = CLIMB_F(fabs)(g0);
+    for (pass = 0; pass < (direction == 0 ? 2 : 1); pass++) {
+        /* side: the sign the guard has before its crossing */
+        casadi_real side = direction != 0 ? -sign_of((casadi_real)direction) : (pass == 0 ? 1 : -1);
+        if (!(side * g0 >= 0 && side * g1 > 0) || (g0 == 0 && side * r0 > 0)) continue;
+        for (k = 0; k < nr; k++)
+            if (roots[k] > 0 && roots[k] < 1) {
+                casadi_real sk = roots[k], v = g0 + sk * (R0 + sk * (a + sk * b));
+                if (side * v <= (casadi_real)0.25 * ends) return sk;
+            }
+    }
+    return -1;
+}
+
+/* theta in (0, 1) on the dense output of the accepted step where local guard li, suspected at
+ * theta0 by graze_suspect, is past zero before its extremum in the step, with the guard value there
+ * in *g_out; -1 when the guard stays on its side (planner.sim.hybrid._graze_crossing: the extremum,
+ * dg/dt = 0, by bisection on the rate bracketed by the step's ends, starting at theta0) */
+static casadi_real graze_crossing(parkourbot_workspace* ws, const phase_info* ph, const casadi_real* p, int li,
+                                  casadi_real theta0, int direction, casadi_real g_a, casadi_real r_a,
+                                  casadi_real* g_out) {
+    casadi_real side = direction != 0 ? -sign_of((casadi_real)direction) : sign_of(g_a);
+    casadi_real lo = 0, hi = 1, r_lo = r_a, th = theta0;
+    int it;
+    for (it = 0; it < 40; it++) {
+        casadi_real gv, dg;
+        dense_eval(ws, ph->nxa, ws->y, th, ws->ytmp);
+        call1(ws, ph->guards, ws->ytmp, p, ws->gtmp, NULL);
+        gv = ws->gtmp[li];
+        if (side * gv <= 0) {
+            /* crossed: the extremum is beyond, the crossing before th */
+            *g_out = gv;
+            return th;
+        }
+        rhs(ws, ph, ws->ytmp, ws->ftmp);
+        call3(ws, ph->rates, ws->ytmp, ws->ftmp, p, ws->rtmp);
+        dg = ws->rtmp[li];
+        if (dg == 0 || hi - lo <= LOCATE_TOL) break;
+        if (sign_of(dg) == sign_of(r_lo)) {
+            lo = th;
+            r_lo = dg;
+        } else {
+            hi = th;
+        }
+        th = (casadi_real)0.5 * (lo + hi);
+    }
+    return -1;
+}
+#endif
 
 #ifndef PARKOURBOT_RT_ONLY
 /* worst |lambda_t| - mu max(-lambda_n, 0) over the contacts (the wall pushes with -lambda) */
@@ -634,8 +727,8 @@ typedef struct {
 static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* opt, const phase_info* ph,
                            const casadi_real* p, const int* active, int disarm, int var, int ns) {
     phase_end r;
-    casadi_real ts_tmax[2], t = 0, h, tmax;
-    int i, rejected = 0, n = ph->nxa;
+    casadi_real ts_tmax[2], t = 0, h, hmax, tmax;
+    int i, rejected = 0, n = ph->nxa, n_active = 0;
     long steps = 0;
     r.guard = -1;
     r.outcome = PARKOURBOT_COMPLETED;
@@ -658,7 +751,9 @@ static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* o
         return r;
     }
     call1(ws, ph->times, p, NULL, ts_tmax, NULL);
-    h = ts_tmax[0] / STEPS_PER_TIME_SCALE;
+    h = ts_tmax[0] * opt->first_step;
+    hmax = opt->max_step > 0 ? opt->max_step * ts_tmax[0] : 0;
+    if (hmax > 0 && h > hmax) h = hmax;
     tmax = ts_tmax[1];
     if (!(h > 0) || !isfinite(tmax)) {
         r.outcome = PARKOURBOT_INTEGRATION_FAILED;
@@ -671,9 +766,13 @@ static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* o
         r.outcome = PARKOURBOT_INVALID_INPUT;
         return r;
     }
+    for (i = 0; i < ph->ng; i++) n_active += active[i] != 0;
+    if (n_active > 0) call3(ws, ph->rates, ws->y, ws->k[0], p, ws->r);
     while (t < tmax) {
         casadi_real err, best = -1;
-        int hit = -1, fric = 0;
+        int hit = -1, fric = 0, grazed = 0, which = -1;
+        casadi_real graze_at[PARKOURBOT_NG_MAX], graze_g[PARKOURBOT_NG_MAX];
+
         if (steps >= opt->max_steps) {
             /* bounded work whatever the parameters (hybrid.py: MAX_STEPS_PER_PHASE); compared
              * before the count grows, so that no max_steps can overflow it */
@@ -700,14 +799,44 @@ static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* o
         }
         for (i = 0; i < ph->ng; i++)
             if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = i;
+        for (i = 0; i < ph->ng; i++) graze_at[i] = -1;
+        if (n_active > 0) {
+            /* no event missed inside a step: a guard on its pre-crossing side at both ends whose
+             * rates say it may have crossed zero and come back has its extremum checked on the
+             * dense output (as hybrid.py's graze_suspect and _graze_crossing) */
+            int dense_ready = 0;
+            call3(ws, ph->rates, ws->ynew, ws->k[12], p, ws->rnew);
+            for (i = 0; i < ph->ng; i++) {
+                const guard_info* G = &GUARDS[ph->guard_ids[i]];
+                casadi_real th;
+                if (!active[i] || crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
+                th = graze_suspect(G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
+                if (th < 0) continue;
+                if (!dense_ready) {
+                    dense_prepare(ws, ph, ws->y, ws->ynew, h);
+                    dense_ready = 1;
+                }
+                graze_at[i] = graze_crossing(ws, ph, p, i, th, G->direction, ws->g[i], ws->r[i], &graze_g[i]);
+                if (graze_at[i] >= 0) grazed = 1;
+            }
+        }
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
             fric = 1;
-        if (hit >= 0 || fric) {
-            int which = -1;
+        if (hit >= 0 || grazed || fric) {
             dense_prepare(ws, ph, ws->y, ws->ynew, h);
             for (i = 0; i < ph->ng; i++) {
                 if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) {
-                    casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], ws->gnew[i], 60);
+                    casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], ws->gnew[i], 1, 60);
+                    if (best < 0 || th < best) {
+                        best = th;
+                        which = i;
+                    }
+                }
+            }
+            for (i = 0; i < ph->ng; i++) {
+                if (active[i] && graze_at[i] >= 0) {
+                    /* crossed before the extremum inside the step */
+                    casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], graze_g[i], graze_at[i], 60);
                     if (best < 0 || th < best) {
                         best = th;
                         which = i;
@@ -721,6 +850,10 @@ static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* o
                     which = -1;
                 }
             }
+        }
+        if (best >= 0) {
+            /* the first event in the step (a graze whose crossing fails its enabling condition
+             * leaves none: the step is accepted) */
             record_inside(ws, ph, t, h, best);
             if (best == 0) {
                 /* on the guard at the step start */
@@ -770,11 +903,14 @@ static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* o
             ws->k[0][i] = ws->k[12][i];
         }
         for (i = 0; i < ph->ng; i++) ws->g[i] = ws->gnew[i];
+        if (n_active > 0)
+            for (i = 0; i < ph->ng; i++) ws->r[i] = ws->rnew[i];
         {
             casadi_real fac = err == 0 ? 10 : (casadi_real)0.9 * CLIMB_F(pow)(err, (casadi_real)-0.125);
             if (fac > 10) fac = 10;
             if (rejected && fac > 1) fac = 1;
             h *= fac;
+            if (hmax > 0 && h > hmax) h = hmax;
             rejected = 0;
         }
     }
@@ -1181,7 +1317,7 @@ int parkourbot_rt_advance(parkourbot_rt_state* st, parkourbot_workspace* ws, cas
                 if (!G->section_only && crossed(ws->g[i], ws->gnew[i], G->direction)) {
                     casadi_real th;
                     if (which < 0) dense_prepare(ws, ph, ws->y, ws->ynew, left);
-                    th = locate(ws, ph, ws->y, st->p, i, ws->g[i], ws->gnew[i], 40);
+                    th = locate(ws, ph, ws->y, st->p, i, ws->g[i], ws->gnew[i], 1, 40);
                     if (which < 0 || th < best) {
                         best = th;
                         which = i;

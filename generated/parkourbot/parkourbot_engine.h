@@ -44,7 +44,7 @@ extern "C" {
 #endif
 #endif
 
-#define PARKOURBOT_ENGINE_VERSION 3
+#define PARKOURBOT_ENGINE_VERSION 4
 #define PARKOURBOT_NP 11
 /* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
 #define PARKOURBOT_NPC_MAX 15
@@ -64,7 +64,7 @@ extern "C" {
 #define PARKOURBOT_SZ_W 10
 #define PARKOURBOT_N_STAGE_STATES 1      /* the stage states are kept for the variational equations only */
 #else
-#define PARKOURBOT_SZ_ARG 2
+#define PARKOURBOT_SZ_ARG 3
 #define PARKOURBOT_SZ_RES 2
 #define PARKOURBOT_SZ_IW 1
 #define PARKOURBOT_SZ_W 20
@@ -127,6 +127,8 @@ typedef struct {
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
     long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
+    casadi_real first_step;  /* each phase's first step, in units of its time scale (1/12) */
+    casadi_real max_step;    /* the largest step, in units of the phase's time scale; <= 0: unbounded */
 } parkourbot_options;
 
 typedef struct {
@@ -168,6 +170,10 @@ typedef struct {
     casadi_real jac2[PARKOURBOT_NX_MAX * PARKOURBOT_NX_MAX];
     casadi_real dg[PARKOURBOT_NX_MAX];
     casadi_real mass[2 * 2];
+    /* guard rates dg/dt at the start and the end of the step, and at a point inside it (the
+     * graze check: a guard that crosses zero and comes back inside one step) */
+    casadi_real r[PARKOURBOT_NG_MAX], rnew[PARKOURBOT_NG_MAX], rtmp[PARKOURBOT_NG_MAX];
+    casadi_real ftmp[PARKOURBOT_NXA_MAX];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -209,7 +215,8 @@ extern const char* const parkourbot_section_names[PARKOURBOT_N_SECTIONS];
 extern const int parkourbot_section_ns[PARKOURBOT_N_SECTIONS];
 extern const int parkourbot_section_phase[PARKOURBOT_N_SECTIONS];
 
-/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry */
+/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry, first step
+ * 1/12 of the phase's time scale, no largest step */
 void parkourbot_default_options(parkourbot_options* opt);
 /* sizeof(parkourbot_workspace), for callers that allocate it themselves (ctypes) */
 long parkourbot_workspace_size(void);

@@ -143,6 +143,27 @@ int parkourbot_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define parkourbot_e_flight_fg_SZ_RES 2
 #define parkourbot_e_flight_fg_SZ_IW 0
 #define parkourbot_e_flight_fg_SZ_W 0
+int parkourbot_e_flight_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_flight_rates_alloc_mem(void);
+int parkourbot_e_flight_rates_init_mem(int mem);
+void parkourbot_e_flight_rates_free_mem(int mem);
+int parkourbot_e_flight_rates_checkout(void);
+void parkourbot_e_flight_rates_release(int mem);
+void parkourbot_e_flight_rates_incref(void);
+void parkourbot_e_flight_rates_decref(void);
+casadi_int parkourbot_e_flight_rates_n_in(void);
+casadi_int parkourbot_e_flight_rates_n_out(void);
+casadi_real parkourbot_e_flight_rates_default_in(casadi_int i);
+const char* parkourbot_e_flight_rates_name_in(casadi_int i);
+const char* parkourbot_e_flight_rates_name_out(casadi_int i);
+const casadi_int* parkourbot_e_flight_rates_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_flight_rates_sparsity_out(casadi_int i);
+int parkourbot_e_flight_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_flight_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_flight_rates_SZ_ARG 3
+#define parkourbot_e_flight_rates_SZ_RES 1
+#define parkourbot_e_flight_rates_SZ_IW 0
+#define parkourbot_e_flight_rates_SZ_W 0
 int parkourbot_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_e_flight_times_alloc_mem(void);
 int parkourbot_e_flight_times_init_mem(int mem);
@@ -290,6 +311,27 @@ int parkourbot_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define parkourbot_e_stance_fg_SZ_RES 2
 #define parkourbot_e_stance_fg_SZ_IW 0
 #define parkourbot_e_stance_fg_SZ_W 0
+int parkourbot_e_stance_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_rates_alloc_mem(void);
+int parkourbot_e_stance_rates_init_mem(int mem);
+void parkourbot_e_stance_rates_free_mem(int mem);
+int parkourbot_e_stance_rates_checkout(void);
+void parkourbot_e_stance_rates_release(int mem);
+void parkourbot_e_stance_rates_incref(void);
+void parkourbot_e_stance_rates_decref(void);
+casadi_int parkourbot_e_stance_rates_n_in(void);
+casadi_int parkourbot_e_stance_rates_n_out(void);
+casadi_real parkourbot_e_stance_rates_default_in(casadi_int i);
+const char* parkourbot_e_stance_rates_name_in(casadi_int i);
+const char* parkourbot_e_stance_rates_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_rates_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_rates_sparsity_out(casadi_int i);
+int parkourbot_e_stance_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_rates_SZ_ARG 3
+#define parkourbot_e_stance_rates_SZ_RES 1
+#define parkourbot_e_stance_rates_SZ_IW 0
+#define parkourbot_e_stance_rates_SZ_W 0
 int parkourbot_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_e_stance_times_alloc_mem(void);
 int parkourbot_e_stance_times_init_mem(int mem);

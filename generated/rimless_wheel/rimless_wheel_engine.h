@@ -44,7 +44,7 @@ extern "C" {
 #endif
 #endif
 
-#define RIMLESS_WHEEL_ENGINE_VERSION 3
+#define RIMLESS_WHEEL_ENGINE_VERSION 4
 #define RIMLESS_WHEEL_NP 6
 /* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
 #define RIMLESS_WHEEL_NPC_MAX 13
@@ -64,7 +64,7 @@ extern "C" {
 #define RIMLESS_WHEEL_SZ_W 17
 #define RIMLESS_WHEEL_N_STAGE_STATES 1      /* the stage states are kept for the variational equations only */
 #else
-#define RIMLESS_WHEEL_SZ_ARG 2
+#define RIMLESS_WHEEL_SZ_ARG 3
 #define RIMLESS_WHEEL_SZ_RES 2
 #define RIMLESS_WHEEL_SZ_IW 1
 #define RIMLESS_WHEEL_SZ_W 20
@@ -119,6 +119,8 @@ typedef struct {
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
     long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
+    casadi_real first_step;  /* each phase's first step, in units of its time scale (1/12) */
+    casadi_real max_step;    /* the largest step, in units of the phase's time scale; <= 0: unbounded */
 } rimless_wheel_options;
 
 typedef struct {
@@ -160,6 +162,10 @@ typedef struct {
     casadi_real jac2[RIMLESS_WHEEL_NX_MAX * RIMLESS_WHEEL_NX_MAX];
     casadi_real dg[RIMLESS_WHEEL_NX_MAX];
     casadi_real mass[3 * 3];
+    /* guard rates dg/dt at the start and the end of the step, and at a point inside it (the
+     * graze check: a guard that crosses zero and comes back inside one step) */
+    casadi_real r[RIMLESS_WHEEL_NG_MAX], rnew[RIMLESS_WHEEL_NG_MAX], rtmp[RIMLESS_WHEEL_NG_MAX];
+    casadi_real ftmp[RIMLESS_WHEEL_NXA_MAX];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -201,7 +207,8 @@ extern const char* const rimless_wheel_section_names[RIMLESS_WHEEL_N_SECTIONS];
 extern const int rimless_wheel_section_ns[RIMLESS_WHEEL_N_SECTIONS];
 extern const int rimless_wheel_section_phase[RIMLESS_WHEEL_N_SECTIONS];
 
-/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry */
+/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry, first step
+ * 1/12 of the phase's time scale, no largest step */
 void rimless_wheel_default_options(rimless_wheel_options* opt);
 /* sizeof(rimless_wheel_workspace), for callers that allocate it themselves (ctypes) */
 long rimless_wheel_workspace_size(void);

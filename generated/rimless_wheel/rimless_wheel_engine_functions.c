@@ -57,6 +57,7 @@ extern "C" {
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -914,8 +915,184 @@ CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_fg_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* rimless_wheel_e_roll_times:(p[6])->(ts_tmax[2]) */
+/* rimless_wheel_e_roll_rates:(x[6],xdot[6],p[6])->(dg_dt[3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[2][5];
+  a01=CLIMB_F(sin)(a00);
+  a02=arg[2][1];
+  a03=arg[2][0];
+  a04=(a02*a03);
+  a05=arg[0][5];
+  a06=casadi_sq(a05);
+  a06=(a04*a06);
+  a07=arg[0][2];
+  a08=CLIMB_F(cos)(a07);
+  a09=(a06*a08);
+  a10=(a04*a08);
+  a11=arg[2][3];
+  a11=(a11*a02);
+  a11=(a11*a03);
+  a12=(a11*a08);
+  a13=casadi_sq(a02);
+  a13=(a13*a03);
+  a14=arg[2][2];
+  a14=casadi_sq(a14);
+  a03=(a03*a14);
+  a13=(a13+a03);
+  a12=(a12/a13);
+  a03=(a10*a12);
+  a14=CLIMB_F(sin)(a07);
+  a11=(a11*a14);
+  a11=(a11/a13);
+  a13=(a04*a14);
+  a15=(a11*a13);
+  a03=(a03-a15);
+  a09=(a09-a03);
+  a09=(a01*a09);
+  a00=CLIMB_F(cos)(a00);
+  a11=(a11*a10);
+  a13=(a13*a12);
+  a11=(a11+a13);
+  a06=(a06*a14);
+  a11=(a11-a06);
+  a11=(a00*a11);
+  a09=(a09+a11);
+  a11=arg[1][2];
+  a09=(a09*a11);
+  a05=(a05+a05);
+  a04=(a04*a05);
+  a05=(a14*a04);
+  a05=(a01*a05);
+  a04=(a08*a04);
+  a04=(a00*a04);
+  a05=(a05+a04);
+  a04=arg[1][5];
+  a05=(a05*a04);
+  a09=(a09+a05);
+  if (res[0]!=0) res[0][0]=a09;
+  a09=arg[1][0];
+  a09=(a01*a09);
+  a05=arg[1][1];
+  a05=(a00*a05);
+  a09=(a09+a05);
+  a01=(a02*a01);
+  a08=(a08*a01);
+  a02=(a02*a00);
+  a14=(a14*a02);
+  a00=CLIMB_R(2.);
+  a05=arg[2][4];
+  a00=(a00*a05);
+  a00=(a00-a07);
+  a07=CLIMB_F(sin)(a00);
+  a07=(a07*a02);
+  a00=CLIMB_F(cos)(a00);
+  a00=(a00*a01);
+  a07=(a07+a00);
+  a14=(a14+a07);
+  a08=(a08-a14);
+  a08=(a08*a11);
+  a09=(a09+a08);
+  if (res[0]!=0) res[0][1]=a09;
+  if (res[0]!=0) res[0][2]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_rates_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_rates_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rimless_wheel_e_roll_rates_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rimless_wheel_e_roll_rates_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void rimless_wheel_e_roll_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rimless_wheel_e_roll_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rimless_wheel_e_roll_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int rimless_wheel_e_roll_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rimless_wheel_e_roll_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rimless_wheel_e_roll_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "xdot";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rimless_wheel_e_roll_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rimless_wheel_e_roll_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rimless_wheel_e_roll_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* rimless_wheel_e_roll_times:(p[6])->(ts_tmax[2]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -932,7 +1109,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_times_alloc_mem(void) {
@@ -1017,7 +1194,7 @@ CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_times_work_bytes(casadi_int *sz_ar
 }
 
 /* rimless_wheel_e_roll_contact:(x[6],p[6])->(nt[2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1068,7 +1245,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_contact_alloc_mem(void) {
@@ -1155,7 +1332,7 @@ CASADI_SYMBOL_EXPORT int rimless_wheel_e_roll_contact_work_bytes(casadi_int *sz_
 }
 
 /* rimless_wheel_e_guard_lift_off_jac:(x[6],p[6])->(dg_dx[1x6]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1219,7 +1396,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_guard_lift_off_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_guard_lift_off_jac_alloc_mem(void) {
@@ -1306,7 +1483,7 @@ CASADI_SYMBOL_EXPORT int rimless_wheel_e_guard_lift_off_jac_work_bytes(casadi_in
 }
 
 /* rimless_wheel_e_guard_next_spoke_jac:(x[6],p[6])->(dg_dx[1x6]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1344,7 +1521,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_guard_next_spoke_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_guard_next_spoke_jac_alloc_mem(void) {
@@ -1431,7 +1608,7 @@ CASADI_SYMBOL_EXPORT int rimless_wheel_e_guard_next_spoke_jac_work_bytes(casadi_
 }
 
 /* rimless_wheel_e_reset_next_spoke:(x[6],p[6])->(x_plus[6]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1516,7 +1693,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_reset_next_spoke(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_reset_next_spoke_alloc_mem(void) {
@@ -1603,7 +1780,7 @@ CASADI_SYMBOL_EXPORT int rimless_wheel_e_reset_next_spoke_work_bytes(casadi_int 
 }
 
 /* rimless_wheel_e_reset_next_spoke_jac:(x[6],p[6])->(dR_dx[6x6]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1783,7 +1960,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_reset_next_spoke_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_reset_next_spoke_jac_alloc_mem(void) {
@@ -1870,7 +2047,7 @@ CASADI_SYMBOL_EXPORT int rimless_wheel_e_reset_next_spoke_jac_work_bytes(casadi_
 }
 
 /* rimless_wheel_e_guard_rolled_back_jac:(x[6],p[6])->(dg_dx[1x6]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1888,7 +2065,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_guard_rolled_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_guard_rolled_back_jac_alloc_mem(void) {
@@ -1975,7 +2152,7 @@ CASADI_SYMBOL_EXPORT int rimless_wheel_e_guard_rolled_back_jac_work_bytes(casadi
 }
 
 /* rimless_wheel_e_section_step_to:(s,p[6])->(x[6],dx_ds[6]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2002,7 +2179,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_section_step_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_section_step_to_alloc_mem(void) {
@@ -2091,7 +2268,7 @@ CASADI_SYMBOL_EXPORT int rimless_wheel_e_section_step_to_work_bytes(casadi_int *
 }
 
 /* rimless_wheel_e_section_step_from:(x[6],p[6])->(s,ds_dx[1x6]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2110,7 +2287,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_section_step_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rimless_wheel_e_section_step_from_alloc_mem(void) {

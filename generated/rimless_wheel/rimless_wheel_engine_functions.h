@@ -143,6 +143,27 @@ int rimless_wheel_e_roll_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define rimless_wheel_e_roll_fg_SZ_RES 2
 #define rimless_wheel_e_roll_fg_SZ_IW 0
 #define rimless_wheel_e_roll_fg_SZ_W 0
+int rimless_wheel_e_roll_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rimless_wheel_e_roll_rates_alloc_mem(void);
+int rimless_wheel_e_roll_rates_init_mem(int mem);
+void rimless_wheel_e_roll_rates_free_mem(int mem);
+int rimless_wheel_e_roll_rates_checkout(void);
+void rimless_wheel_e_roll_rates_release(int mem);
+void rimless_wheel_e_roll_rates_incref(void);
+void rimless_wheel_e_roll_rates_decref(void);
+casadi_int rimless_wheel_e_roll_rates_n_in(void);
+casadi_int rimless_wheel_e_roll_rates_n_out(void);
+casadi_real rimless_wheel_e_roll_rates_default_in(casadi_int i);
+const char* rimless_wheel_e_roll_rates_name_in(casadi_int i);
+const char* rimless_wheel_e_roll_rates_name_out(casadi_int i);
+const casadi_int* rimless_wheel_e_roll_rates_sparsity_in(casadi_int i);
+const casadi_int* rimless_wheel_e_roll_rates_sparsity_out(casadi_int i);
+int rimless_wheel_e_roll_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rimless_wheel_e_roll_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rimless_wheel_e_roll_rates_SZ_ARG 3
+#define rimless_wheel_e_roll_rates_SZ_RES 1
+#define rimless_wheel_e_roll_rates_SZ_IW 0
+#define rimless_wheel_e_roll_rates_SZ_W 0
 int rimless_wheel_e_roll_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rimless_wheel_e_roll_times_alloc_mem(void);
 int rimless_wheel_e_roll_times_init_mem(int mem);

@@ -44,7 +44,7 @@ extern "C" {
 #endif
 #endif
 
-#define SLIP_HOPPER_ENGINE_VERSION 3
+#define SLIP_HOPPER_ENGINE_VERSION 4
 #define SLIP_HOPPER_NP 7
 /* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
 #define SLIP_HOPPER_NPC_MAX 10
@@ -64,7 +64,7 @@ extern "C" {
 #define SLIP_HOPPER_SZ_W 10
 #define SLIP_HOPPER_N_STAGE_STATES 1      /* the stage states are kept for the variational equations only */
 #else
-#define SLIP_HOPPER_SZ_ARG 2
+#define SLIP_HOPPER_SZ_ARG 3
 #define SLIP_HOPPER_SZ_RES 2
 #define SLIP_HOPPER_SZ_IW 1
 #define SLIP_HOPPER_SZ_W 16
@@ -124,6 +124,8 @@ typedef struct {
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
     long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
+    casadi_real first_step;  /* each phase's first step, in units of its time scale (1/12) */
+    casadi_real max_step;    /* the largest step, in units of the phase's time scale; <= 0: unbounded */
 } slip_hopper_options;
 
 typedef struct {
@@ -165,6 +167,10 @@ typedef struct {
     casadi_real jac2[SLIP_HOPPER_NX_MAX * SLIP_HOPPER_NX_MAX];
     casadi_real dg[SLIP_HOPPER_NX_MAX];
     casadi_real mass[2 * 2];
+    /* guard rates dg/dt at the start and the end of the step, and at a point inside it (the
+     * graze check: a guard that crosses zero and comes back inside one step) */
+    casadi_real r[SLIP_HOPPER_NG_MAX], rnew[SLIP_HOPPER_NG_MAX], rtmp[SLIP_HOPPER_NG_MAX];
+    casadi_real ftmp[SLIP_HOPPER_NXA_MAX];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -206,7 +212,8 @@ extern const char* const slip_hopper_section_names[SLIP_HOPPER_N_SECTIONS];
 extern const int slip_hopper_section_ns[SLIP_HOPPER_N_SECTIONS];
 extern const int slip_hopper_section_phase[SLIP_HOPPER_N_SECTIONS];
 
-/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry */
+/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry, first step
+ * 1/12 of the phase's time scale, no largest step */
 void slip_hopper_default_options(slip_hopper_options* opt);
 /* sizeof(slip_hopper_workspace), for callers that allocate it themselves (ctypes) */
 long slip_hopper_workspace_size(void);

@@ -14,6 +14,7 @@ are guided (large first, small last), so the threads end together.
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes as C
 import hashlib
 import os
@@ -45,7 +46,30 @@ _IP = C.POINTER(C.c_int)
 
 class Options(C.Structure):
     _fields_ = [("rtol", C.c_double), ("atol", C.c_double), ("friction", C.c_double),
-                ("strict_entry", C.c_int), ("max_steps", C.c_long)]
+                ("strict_entry", C.c_int), ("max_steps", C.c_long),
+                ("first_step", C.c_double), ("max_step", C.c_double)]
+
+
+# Step sizes of every compiled-engine call, in units of each phase's time scale: the first step
+# of a phase (None: the engine's 1/12, the fixed-step simulator's) and the largest (None:
+# unbounded). Results do not depend on them beyond the tolerances (tests/test_step_invariance.py
+# divides both by 10); set them with step_sizes().
+STEP_SIZES = {"first_step": None, "max_step": None}
+
+
+@contextlib.contextmanager
+def step_sizes(first_step=None, max_step=None):
+    """Within the block every compiled-engine call starts each phase with `first_step` and takes
+    no step above `max_step` (both in units of the phase's time scale; None: the default)."""
+    for v in (first_step, max_step):
+        if v is not None and not (np.isfinite(v) and v > 0):
+            raise ModelError(f"step sizes are positive finite fractions of a time scale, got {v}")
+    old = dict(STEP_SIZES)
+    STEP_SIZES.update(first_step=first_step, max_step=max_step)
+    try:
+        yield
+    finally:
+        STEP_SIZES.update(old)
 
 
 def cache_dir() -> Path:
@@ -213,16 +237,21 @@ class CompiledEngine:
 
     def options(self, strict_entry=True, friction=None, rtol=None, atol=None):
         # the step bound per phase is the Simulator's (planner.sim.hybrid.MAX_STEPS_PER_PHASE)
-        key = (bool(strict_entry), friction, rtol, atol, _hybrid.MAX_STEPS_PER_PHASE)
+        key = (bool(strict_entry), friction, rtol, atol, _hybrid.MAX_STEPS_PER_PHASE,
+               STEP_SIZES["first_step"], STEP_SIZES["max_step"])
         o = self._options.get(key)
         if o is None:
             o = self._options[key] = self._make_options(*key)
         return o
 
-    def _make_options(self, strict_entry, friction, rtol, atol, max_steps):
+    def _make_options(self, strict_entry, friction, rtol, atol, max_steps, first_step, max_step):
         o = Options()
         self._f["default_options"](C.byref(o))
         o.max_steps = int(max_steps)
+        if first_step is not None:
+            o.first_step = float(first_step)
+        if max_step is not None:
+            o.max_step = float(max_step)
         o.strict_entry = 1 if strict_entry else 0
         if friction is not None:
             o.friction = float(friction)
