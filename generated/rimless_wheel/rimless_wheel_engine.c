@@ -618,6 +618,43 @@ static casadi_real graze_crossing(rimless_wheel_workspace* ws, const phase_info*
     }
     return -1;
 }
+
+/* local index of the first active guard that is on its surface at the phase start (zero to
+ * rounding) at rest relative to it (its rate zero to rounding) and whose rate just after the start
+ * points across it (the DSAC's tip released with an acceleration into the take-off wall), else -1:
+ * such a guard crosses at once, by a dip however shallow and short, that no step grid resolves
+ * (planner.sim.hybrid.starts_across). The others on their surface get the value 0 exactly, so the
+ * graze check sees them start on zero. A disarmed or leniently entered guard is left alone. */
+static int starts_across(rimless_wheel_workspace* ws, const phase_info* ph, const casadi_real* p, const int* active,
+                         int disarm, const rimless_wheel_options* opt) {
+    casadi_real eps = sizeof(casadi_real) < sizeof(double) ? (casadi_real)1.1920929e-07 : (casadi_real)2.220446049250313e-16;
+    casadi_real ts_tmax[2], delta;
+    int i, q, probed = 0;
+    for (i = 0; i < ph->ng; i++) {
+        const guard_info* G = &GUARDS[ph->guard_ids[i]];
+        casadi_real gx = 0, gf = 0;
+        if (!active[i] || G->direction == 0 || ph->guard_ids[i] == disarm || G->at_entry >= 0) continue;
+        call1(ws, G->jac, ws->y, p, ws->dg, NULL);
+        for (q = 0; q < ph->nx; q++) {
+            gx += CLIMB_F(fabs)(ws->dg[q] * ws->y[q]);
+            gf += CLIMB_F(fabs)(ws->dg[q] * ws->k[0][q]);
+        }
+        /* rounding of g and of its rate: a few ulps of their terms */
+        if (!(CLIMB_F(fabs)(ws->g[i]) <= 64 * eps * gx) || !(CLIMB_F(fabs)(ws->r[i]) <= 64 * eps * gf)) continue;
+        ws->g[i] = 0;
+        if (!probed) {
+            /* the rates after a step of 1e-9 of the time scale (1e-3 in float) from the start, on
+             * the genuine flow; the rates' rounding stays well below their change there */
+            call1(ws, ph->times, p, NULL, ts_tmax, NULL);
+            delta = ts_tmax[0] * (sizeof(casadi_real) < sizeof(double) ? (casadi_real)1e-3 : (casadi_real)1e-9);
+            rk_step(ws, ph, ws->y, delta, ws->ynew, opt, 0);
+            call3(ws, ph->rates, ws->ynew, ws->k[12], p, ws->rtmp);
+            probed = 1;
+        }
+        if (G->direction * ws->rtmp[i] > 0) return i;
+    }
+    return -1;
+}
 #endif
 
 #ifndef RIMLESS_WHEEL_RT_ONLY
@@ -747,7 +784,20 @@ static phase_end run_phase(rimless_wheel_workspace* ws, const rimless_wheel_opti
         return r;
     }
     for (i = 0; i < ph->ng; i++) n_active += active[i] != 0;
-    if (n_active > 0) call3(ws, ph->rates, ws->y, ws->k[0], p, ws->r);
+    if (n_active > 0) {
+        call3(ws, ph->rates, ws->y, ws->k[0], p, ws->r);
+        i = starts_across(ws, ph, p, active, disarm, opt);
+        if (i >= 0) {
+            /* crossed at the start: the event is the phase's first state */
+            const guard_info* G = &GUARDS[ph->guard_ids[i]];
+            int q;
+            r.guard = i;
+            r.outcome = G->outcome >= 0 ? G->outcome : RIMLESS_WHEEL_COMPLETED;
+            for (q = 0; q < n; q++) ws->k[12][q] = ws->k[0][q];
+            record(ws, ph, 0, ws->y);
+            return r;
+        }
+    }
     while (t < tmax) {
         casadi_real err, best = -1;
         int hit = -1, fric = 0, grazed = 0, which = -1;

@@ -12,7 +12,9 @@ No crossing is missed inside a step: a guard whose values at both ends of a step
 side before its crossing but whose rates say it turned towards zero and back inside the step
 (the classic grazing miss) has the extremum of its cubic Hermite interpolant checked; when the
 interpolant comes near zero the true guard's extremum is located on the flow (dg/dt = 0) and a
-crossing before it is refined like any other (graze_crossing).
+crossing before it is refined like any other (graze_crossing). A guard that starts on its surface
+(zero to rounding) at rest relative to it crosses at once when its rate just after the start points
+across (starts_across): the dip is then of any depth, however short, and no step grid resolves it.
 """
 from __future__ import annotations
 
@@ -20,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .integrate import STEPS_PER_CHUNK, check_mass_matrix, mass_matrix_problem, phase_flow
+from .integrate import STEPS_PER_CHUNK, STEPS_PER_TIME_SCALE, check_mass_matrix, mass_matrix_problem, phase_flow
 from .model import Model, ModelError
 
 
@@ -200,6 +202,11 @@ class Simulator:
         t = 0.0
         x = np.array(xa, dtype=float)
         rates = None             # guard rates at the chunk start (computed on first use)
+        if idx:
+            rates = np.array(flow.guard_rates(x[:nx], p)).ravel()
+            i = self._starts_across(flow, idx, dirs, x, p, gvals, rates, disarm)
+            if i is not None:
+                return flow.guards[i], t0, xa, (samples_t, samples_x)
         chunks = 0
         while t < T_max:
             chunks += 1
@@ -271,6 +278,31 @@ class Simulator:
                 samples_x.append(xe[:nx].copy())
             return name, t0 + t + d, xe, (samples_t, samples_x)
         return self.phases[phase].get("timeout_outcome") or f"no_event_in_{phase}", t0 + t, x, (samples_t, samples_x)
+
+    def _starts_across(self, flow, idx, dirs, xa, p, gvals, rates, disarm):
+        """Index of the first active guard on its surface at the phase start (zero to rounding: a
+        few ulps of its terms) at rest relative to it (its rate too) whose rate after 1e-9 of the
+        phase's time scale points across it (the DSAC's tip released with an acceleration into
+        the take-off wall), else None; the others on their surface get the value 0 exactly in
+        gvals, so the graze check sees them start on zero. As the compiled engine's starts_across."""
+        nx = flow.nx
+        x = np.asarray(xa[:nx], dtype=float)
+        f = np.array(flow.rhs(x, p)).ravel()
+        eps = np.finfo(float).eps
+        for i in idx:
+            gd = self.guards[flow.guards[i]]
+            if dirs[i] == 0 or flow.guards[i] in disarm or gd.get("at_entry"):
+                continue
+            dg = np.array(self.model.f(f"guard_{flow.guards[i]}_jac")(x, p)).ravel()
+            if not (abs(gvals[i]) <= 64 * eps * np.sum(np.abs(dg * x))
+                    and abs(rates[i]) <= 64 * eps * np.sum(np.abs(dg * f))):
+                continue
+            gvals[i] = 0.0
+            delta = 1e-9 * flow.time_step(p) * STEPS_PER_TIME_SCALE * flow.refine
+            rate_after = float(flow.event_functions[i](xa, p, delta)[2])
+            if dirs[i] * rate_after > 0:
+                return i
+        return None
 
     def _graze_crossing(self, flow, i, xc, p, a, b, s0, g_a, r_a, direction):
         """(duration of the extremum, guard value there) when guard i, on its pre-crossing side
