@@ -59,3 +59,37 @@ def test_a_guard_starting_on_zero_that_dips_across_and_back_is_suspected():
     assert s == pytest.approx(2.0 / 3.0, abs=1e-12)
     # accelerating away from the surface instead: nothing to suspect
     assert graze_suspect(1, h, 0.0, -g(h) - 1, 0.0, -1.0) is None
+
+
+def test_a_ceiling_touched_for_1e_6_of_a_step_is_caught_by_both_simulators(tmp_path):
+    """tests/specs/ceiling.toml: a ball thrown up to eps above a ceiling, the gap H - y dipping
+    below zero for w = 2 sqrt(2 eps / g) = 1e-6 of the step T / 12; the crossing at
+    t = (v0 - sqrt(2 g eps)) / g (the parabola's first root), in the Python simulator and the
+    compiled engine. A throw eps short of the ceiling touches nothing."""
+    import numpy as np
+    from climb.modelgen.emit import write_spec
+    from climb.planner.sim.engine import load_engine
+    from climb.planner.sim.hybrid import Simulator
+    from climb.planner.sim.model import load_model
+    from conftest import ROOT
+    import io
+    write_spec(ROOT / "tests" / "specs" / "ceiling.toml", tmp_path, log=io.StringIO())
+    m = load_model(tmp_path / "ceiling")
+    g, T, H = 9.81, 12.0, 1.0
+    p = m.with_params({"g": g, "T": T, "H": H})
+    h = T / 12
+    eps = g * (1e-6 * h) ** 2 / 8
+    v0 = np.sqrt(2 * g * (H + eps))
+    t_cross = (v0 - np.sqrt(2 * g * eps)) / g
+    t_apex = v0 / g
+    assert 0 < t_apex < h          # the first step holds the dip; both its ends are far below
+    eng = load_engine(m)
+    assert eng is not None
+    x0 = np.array([0.0, 0.0, 0.0, v0])
+    outcome, _phase, t, _x, _J = eng.simulate("flight", x0, p, max_events=1)
+    assert outcome == "touched_ceiling" and t == pytest.approx(t_cross, abs=1e-9)
+    tr = Simulator(m).simulate(x0, "flight", p, max_events=1)
+    assert tr.outcome == "touched_ceiling" and tr.t_end == pytest.approx(t_cross, abs=1e-9)
+    short = np.array([0.0, 0.0, 0.0, np.sqrt(2 * g * (H - eps))])
+    assert eng.simulate("flight", short, p, max_events=1)[0] == "no_touch"
+    assert Simulator(m).simulate(short, "flight", p, max_events=1).outcome == "no_touch"

@@ -28,7 +28,7 @@ def _dsac(omega):
     return m, m.with_params({"I1": 1e-3, "omega": omega})
 
 
-@pytest.mark.parametrize("omega, period, guess", [(10.0, 1, DSAC_GUESS), (23.3, 2, LIMP_GUESS)])
+@pytest.mark.parametrize("omega, period, guess", [(10.0, 1, DSAC_GUESS), (23.05, 2, LIMP_GUESS)])
 def test_fixed_points_and_multipliers_do_not_move_with_the_step_size(omega, period, guess):
     from climb.planner.sim.engine import load_engine, step_sizes
     from climb.planner.sim.shooting import find_fixed_point

@@ -6,7 +6,7 @@ planner.analysis.spectra) against independent sources.
 * the DSAC's largest exponent at a stable period-1 orbit = ln max|mu| of the shooting
   multipliers (a fixed point's exponents are the logs of its multipliers' moduli);
 * the orbit diagram at omega = 10 (one period-1 attractor: the shooting fixed point, its
-  climb per leap from orbit_at) and at omega = 23.3 (the period-1 gait and the period-2
+  climb per leap from orbit_at) and at omega = 23.05 (the period-1 gait and the period-2
   "limping" gait coexist: two attractors from two initial conditions);
 * Welch spectra: a sampled sum of sines (peaks where they are), the DSAC period-1 gait (no
   power at half the leap frequency) against the period-2 gait (power there);
@@ -25,9 +25,10 @@ from conftest import ROOT, model
 from test_hybrid import DSAC_GUESS
 
 PY = sys.executable
-# a point of the stable period-2 ("limping") DSAC gait at I1 = 1e-3, omega = 23.3, from the
+# a point of the stable period-2 ("limping") DSAC gait at I1 = 1e-3, omega = 23.05 (it exists from the
+# fold at 23.0327 to the border collision at 23.0704 where a release sends the tip into the wall), from the
 # period-2 branch that `climb continue` follows out of the doubling (a guess for shooting)
-LIMP_GUESS = [-0.0303, -5.3703, 3.1069]
+LIMP_GUESS = [0.0061, -5.3170, 3.1486]
 
 
 def test_lyapunov_logistic_map_at_r4_is_ln2():
@@ -104,12 +105,12 @@ def test_orbit_diagram_period_one_at_omega_10():
 def test_orbit_diagram_finds_the_coexisting_limping_gait_at_omega_23_3():
     from climb.planner.sim.shooting import find_fixed_point
     from climb.planner.analysis.sweep import orbit_diagram
-    m, p = _dsac(23.3)
+    m, p = _dsac(23.05)
     p1 = find_fixed_point(m, "release", p, guesses=[[0.434, -4.41, 3.5008]])
     p2 = find_fixed_point(m, "release", p, period=2, guesses=[LIMP_GUESS])
     assert p1.stable and p2.stable
     ics = np.array([p1.points[0] + [1e-3, 0, 0], p2.points[0] + [1e-3, 0, 0]])
-    pts, _ = orbit_diagram(m, "release", p, "omega", [23.3], ics=ics, leaps=260, discard=230,
+    pts, _ = orbit_diagram(m, "release", p, "omega", [23.05], ics=ics, leaps=260, discard=230,
                            lyapunov_leaps=0, tol=1e-5)
     periods = sorted(a.period for a in pts[0].attractors)
     assert periods == [1, 2]
@@ -133,7 +134,7 @@ def test_welch_period_two_gait_has_power_at_half_the_leap_frequency():
     from climb.planner.sim.poincare import Section
     from climb.planner.sim.shooting import find_fixed_point
     from climb.planner.analysis.spectra import orbit_spectrum, peak_power
-    m, p = _dsac(23.3)
+    m, p = _dsac(23.05)
     sec = Section(m, "release")
     p1 = find_fixed_point(m, "release", p, guesses=[[0.434, -4.41, 3.5008]])
     p2 = find_fixed_point(m, "release", p, period=2, guesses=[LIMP_GUESS])
@@ -220,10 +221,10 @@ def test_sweep_exponent_on_a_periodic_attractor_is_log_of_the_fixed_point_multip
     a = pts[0].attractors[0]
     assert a.period == 1
     assert abs(a.lyapunov - np.log(o.max_abs_multiplier)) < 1e-4
-    limp = [-0.0303, -5.3703, 3.1069]
-    _m, p23 = _dsac(23.3)
+    limp = LIMP_GUESS
+    _m, p23 = _dsac(23.05)
     o2 = find_fixed_point(m, "release", p23, period=2, guesses=[limp])
-    pts2, _eng = orbit_diagram(m, Section(m, "release"), p23, "omega", [23.3], ics=np.array([o2.points[0]]),
+    pts2, _eng = orbit_diagram(m, Section(m, "release"), p23, "omega", [23.05], ics=np.array([o2.points[0]]),
                                leaps=80, discard=40, lyapunov_leaps=20)
     a2 = pts2[0].attractors[0]
     assert a2.period == 2
