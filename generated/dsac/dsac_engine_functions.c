@@ -142,6 +142,10 @@ extern "C" {
 #define casadi_f9 CASADI_PREFIX(f9)
 #define casadi_f90 CASADI_PREFIX(f90)
 #define casadi_f91 CASADI_PREFIX(f91)
+#define casadi_f92 CASADI_PREFIX(f92)
+#define casadi_f93 CASADI_PREFIX(f93)
+#define casadi_f94 CASADI_PREFIX(f94)
+#define casadi_f95 CASADI_PREFIX(f95)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -1813,8 +1817,113 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_e_flight_times:(p[12])->(ts_tmax[2]) */
+/* dsac_e_flight_rates:(x[7],xdot[7],p[12])->(dg_dt[5]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1][0];
+  a1=(-a0);
+  if (res[0]!=0) res[0][0]=a1;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_rates_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_rates_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_rates_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_rates_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "xdot";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_flight_times:(p[12])->(ts_tmax[2]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1829,7 +1938,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_times_alloc_mem(void) {
@@ -1914,7 +2023,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_times_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dsac_e_flight_enabled:(x[7],p[12])->(enabled[5]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2009,7 +2118,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_flight_enabled_alloc_mem(void) {
@@ -2096,7 +2205,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_enabled_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dsac_e_stance_pre:(p[12])->(c[21]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2197,7 +2306,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_pre_alloc_mem(void) {
@@ -2282,7 +2391,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_pre_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dsac_e_stance_f:(x[8],pc[33])->(xdot[8]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2370,7 +2479,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_f_alloc_mem(void) {
@@ -2457,7 +2566,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_f_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* dsac_e_stance_jac:(x[7],p[12])->(df_dx[7x7]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2652,7 +2761,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_alloc_mem(void) {
@@ -2739,7 +2848,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* dsac_e_stance_mass:(x[7],p[12])->(M[3x3]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2811,7 +2920,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_alloc_mem(void) {
@@ -2898,7 +3007,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* dsac_e_stance_guards:(x[7],p[12])->(g[6]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3073,7 +3182,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_alloc_mem(void) {
@@ -3160,7 +3269,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* dsac_e_stance_fg:(x[8],pc[33])->(xdot[8],g[6]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3317,7 +3426,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_alloc_mem(void) {
@@ -3405,8 +3514,495 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
+/* dsac_e_stance_rates:(x[7],xdot[7],p[12])->(dg_dt[6]) */
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69;
+  a00=arg[0][6];
+  a01=CLIMB_F(cos)(a00);
+  a02=arg[1][6];
+  a03=(a01*a02);
+  if (res[0]!=0) res[0][0]=a03;
+  a03=arg[0][2];
+  a04=CLIMB_F(cos)(a03);
+  a05=arg[2][2];
+  a06=arg[2][1];
+  a07=(a05*a06);
+  a08=arg[0][5];
+  a09=casadi_sq(a08);
+  a10=(a07*a09);
+  a11=arg[2][3];
+  a12=arg[2][0];
+  a13=(a11*a12);
+  a14=(a13*a09);
+  a15=(a10+a14);
+  a16=arg[2][8];
+  a17=(a16*a05);
+  a17=(a17*a06);
+  a18=(a13*a04);
+  a19=arg[2][4];
+  a20=(a19*a06);
+  a21=arg[2][10];
+  a00=CLIMB_F(sin)(a00);
+  a22=(a21*a00);
+  a23=CLIMB_F(cos)(a22);
+  a24=(a04*a23);
+  a03=CLIMB_F(sin)(a03);
+  a22=CLIMB_F(sin)(a22);
+  a25=(a03*a22);
+  a24=(a24-a25);
+  a25=(a20*a24);
+  a18=(a18-a25);
+  a25=(a07*a04);
+  a18=(a18+a25);
+  a25=arg[2][5];
+  a26=arg[2][6];
+  a25=(a25+a26);
+  a27=casadi_sq(a11);
+  a27=(a27*a12);
+  a25=(a25+a27);
+  a27=casadi_sq(a19);
+  a28=(a27*a06);
+  a25=(a25+a28);
+  a28=casadi_sq(a05);
+  a28=(a28*a06);
+  a25=(a25+a28);
+  a28=-CLIMB_R(2.);
+  a29=(a28*a19);
+  a29=(a29*a05);
+  a29=(a29*a06);
+  a30=(a29*a23);
+  a25=(a25+a30);
+  a30=(a18/a25);
+  a31=(a17*a30);
+  a15=(a15+a31);
+  a11=(a11*a16);
+  a11=(a11*a12);
+  a12=(a11*a30);
+  a15=(a15+a12);
+  a15=(a04*a15);
+  a12=(a03*a23);
+  a31=(a04*a22);
+  a12=(a12+a31);
+  a31=(a21*a19);
+  a32=(a31*a06);
+  a33=arg[2][9];
+  a34=casadi_sq(a33);
+  a32=(a32*a34);
+  a35=(a32*a00);
+  a36=(a11*a03);
+  a26=(a21*a26);
+  a26=(a26*a34);
+  a37=(a26*a00);
+  a36=(a36-a37);
+  a16=(a19*a16);
+  a16=(a16*a06);
+  a37=(a16*a12);
+  a36=(a36-a37);
+  a37=(a17*a03);
+  a36=(a36+a37);
+  a27=(a21*a27);
+  a27=(a27*a06);
+  a27=(a27*a34);
+  a37=(a27*a00);
+  a36=(a36-a37);
+  a31=(a31*a05);
+  a31=(a31*a06);
+  a31=(a31*a34);
+  a37=(a31*a00);
+  a38=(a37*a23);
+  a36=(a36+a38);
+  a38=casadi_sq(a21);
+  a38=(a38*a19);
+  a39=(a38*a05);
+  a39=(a39*a06);
+  a39=(a39*a34);
+  a40=(a39*a22);
+  a41=casadi_sq(a01);
+  a42=(a40*a41);
+  a36=(a36+a42);
+  a42=CLIMB_R(2.);
+  a42=(a42*a21);
+  a42=(a42*a19);
+  a05=(a42*a05);
+  a05=(a05*a06);
+  a05=(a05*a33);
+  a43=(a05*a08);
+  a44=(a43*a22);
+  a45=(a44*a01);
+  a36=(a36+a45);
+  a36=(a36/a25);
+  a45=(a20*a36);
+  a46=(a35+a45);
+  a46=(a12*a46);
+  a42=(a42*a06);
+  a42=(a42*a33);
+  a47=(a42*a08);
+  a48=(a47*a01);
+  a38=(a38*a06);
+  a38=(a38*a34);
+  a34=(a38*a41);
+  a49=(a48+a34);
+  a09=(a20*a09);
+  a49=(a49+a09);
+  a50=(a16*a30);
+  a49=(a49+a50);
+  a49=(a24*a49);
+  a46=(a46-a49);
+  a15=(a15+a46);
+  a49=(a07*a36);
+  a50=(a13*a36);
+  a51=(a49+a50);
+  a51=(a03*a51);
+  a15=(a15-a51);
+  a51=arg[1][2];
+  a15=(a15*a51);
+  a52=(a08+a08);
+  a53=(a07*a03);
+  a54=(a13*a03);
+  a55=(a53+a54);
+  a56=(a20*a12);
+  a55=(a55-a56);
+  a55=(a52*a55);
+  a57=(a12*a01);
+  a42=(a42*a57);
+  a55=(a55-a42);
+  a57=(a01*a30);
+  a58=(a22*a57);
+  a58=(a05*a58);
+  a55=(a55+a58);
+  a58=arg[1][5];
+  a55=(a55*a58);
+  a15=(a15+a55);
+  a55=(a23*a30);
+  a55=(a31*a55);
+  a59=(a32*a24);
+  a55=(a55-a59);
+  a60=(a27*a30);
+  a55=(a55-a60);
+  a60=(a26*a30);
+  a55=(a55-a60);
+  a57=(a43*a57);
+  a60=(a41*a30);
+  a60=(a39*a60);
+  a57=(a57+a60);
+  a57=(a23*a57);
+  a60=(a37*a30);
+  a61=(a36/a25);
+  a62=(a61*a18);
+  a62=(a29*a62);
+  a60=(a60-a62);
+  a60=(a22*a60);
+  a57=(a57-a60);
+  a57=(a57+a46);
+  a57=(a21*a57);
+  a55=(a55+a57);
+  a55=(a01*a55);
+  a57=(a44*a30);
+  a47=(a47*a12);
+  a57=(a57-a47);
+  a46=(a01+a01);
+  a30=(a40*a30);
+  a60=(a38*a12);
+  a30=(a30-a60);
+  a30=(a46*a30);
+  a57=(a57+a30);
+  a57=(a00*a57);
+  a55=(a55-a57);
+  a55=(a55*a02);
+  a15=(a15+a55);
+  if (res[0]!=0) res[0][1]=a15;
+  a15=arg[2][11];
+  a36=(a36/a15);
+  a55=(a07*a36);
+  a57=(a13*a36);
+  a55=(a55+a57);
+  a57=(a10-a55);
+  a57=(a57+a14);
+  a30=(a54-a56);
+  a30=(a30+a53);
+  a30=(a30/a15);
+  a62=(a18-a30);
+  a63=(a62/a25);
+  a64=(a17*a63);
+  a57=(a57+a64);
+  a64=(a11*a63);
+  a57=(a57+a64);
+  a57=(a04*a57);
+  a64=(a35/a15);
+  a36=(a20*a36);
+  a64=(a64+a36);
+  a36=(a64-a48);
+  a36=(a36-a34);
+  a36=(a36-a09);
+  a65=(a16*a63);
+  a36=(a36-a65);
+  a36=(a24*a36);
+  a28=(a28*a21);
+  a28=(a28*a19);
+  a28=(a28*a06);
+  a28=(a28*a33);
+  a08=(a28*a08);
+  a33=(a08*a01);
+  a33=(a33/a15);
+  a06=(a34/a15);
+  a19=(a33-a06);
+  a65=(a09/a15);
+  a19=(a19-a65);
+  a19=(a19-a35);
+  a19=(a19-a45);
+  a19=(a12*a19);
+  a36=(a36-a19);
+  a57=(a57+a36);
+  a19=(a10/a15);
+  a66=(a14/a15);
+  a19=(a19+a66);
+  a66=(a19+a49);
+  a66=(a66+a50);
+  a66=(a03*a66);
+  a57=(a57-a66);
+  a57=(a57*a51);
+  a66=(a24/a15);
+  a67=(a01*a66);
+  a28=(a28*a67);
+  a67=(a28-a42);
+  a68=(a04/a15);
+  a07=(a07*a68);
+  a20=(a20*a66);
+  a69=(a07-a20);
+  a13=(a13*a68);
+  a69=(a69+a13);
+  a69=(a69+a53);
+  a69=(a69+a54);
+  a69=(a69-a56);
+  a69=(a52*a69);
+  a67=(a67+a69);
+  a69=(a01*a63);
+  a68=(a22*a69);
+  a68=(a05*a68);
+  a67=(a67+a68);
+  a67=(a67*a58);
+  a57=(a57+a67);
+  a15=(a12/a15);
+  a32=(a32*a15);
+  a15=(a32-a59);
+  a67=(a23*a63);
+  a67=(a31*a67);
+  a15=(a15+a67);
+  a67=(a27*a63);
+  a15=(a15-a67);
+  a67=(a26*a63);
+  a15=(a15-a67);
+  a69=(a43*a69);
+  a67=(a41*a63);
+  a67=(a39*a67);
+  a69=(a69+a67);
+  a69=(a23*a69);
+  a67=(a37*a63);
+  a62=(a61*a62);
+  a62=(a29*a62);
+  a67=(a67-a62);
+  a67=(a22*a67);
+  a69=(a69-a67);
+  a69=(a69+a36);
+  a69=(a21*a69);
+  a15=(a15+a69);
+  a15=(a01*a15);
+  a08=(a08*a66);
+  a69=(a08-a47);
+  a36=(a44*a63);
+  a69=(a69+a36);
+  a63=(a40*a63);
+  a38=(a38*a66);
+  a66=(a38+a60);
+  a63=(a63-a66);
+  a63=(a46*a63);
+  a69=(a69+a63);
+  a69=(a00*a69);
+  a15=(a15-a69);
+  a15=(a15*a02);
+  a57=(a57+a15);
+  if (res[0]!=0) res[0][2]=a57;
+  if (res[0]!=0) res[0][3]=a57;
+  a55=(a55+a10);
+  a55=(a55+a14);
+  a30=(a30+a18);
+  a25=(a30/a25);
+  a17=(a17*a25);
+  a55=(a55+a17);
+  a11=(a11*a25);
+  a55=(a55+a11);
+  a04=(a04*a55);
+  a64=(a64+a48);
+  a64=(a64+a34);
+  a64=(a64+a09);
+  a16=(a16*a25);
+  a64=(a64+a16);
+  a24=(a24*a64);
+  a06=(a06-a33);
+  a06=(a06+a65);
+  a06=(a06-a35);
+  a06=(a06-a45);
+  a12=(a12*a06);
+  a24=(a24+a12);
+  a04=(a04-a24);
+  a49=(a49-a19);
+  a49=(a49+a50);
+  a03=(a03*a49);
+  a04=(a04-a03);
+  a04=(a04*a51);
+  a20=(a20-a07);
+  a20=(a20-a13);
+  a20=(a20+a53);
+  a20=(a20+a54);
+  a20=(a20-a56);
+  a52=(a52*a20);
+  a28=(a28+a42);
+  a52=(a52-a28);
+  a28=(a01*a25);
+  a42=(a22*a28);
+  a05=(a05*a42);
+  a52=(a52+a05);
+  a52=(a52*a58);
+  a04=(a04+a52);
+  a52=(a23*a25);
+  a31=(a31*a52);
+  a32=(a32+a59);
+  a31=(a31-a32);
+  a27=(a27*a25);
+  a31=(a31-a27);
+  a26=(a26*a25);
+  a31=(a31-a26);
+  a43=(a43*a28);
+  a41=(a41*a25);
+  a39=(a39*a41);
+  a43=(a43+a39);
+  a23=(a23*a43);
+  a37=(a37*a25);
+  a61=(a61*a30);
+  a29=(a29*a61);
+  a37=(a37-a29);
+  a22=(a22*a37);
+  a23=(a23-a22);
+  a23=(a23-a24);
+  a21=(a21*a23);
+  a31=(a31+a21);
+  a01=(a01*a31);
+  a44=(a44*a25);
+  a08=(a08+a47);
+  a44=(a44-a08);
+  a38=(a38-a60);
+  a40=(a40*a25);
+  a38=(a38+a40);
+  a46=(a46*a38);
+  a44=(a44+a46);
+  a00=(a00*a44);
+  a01=(a01-a00);
+  a01=(a01*a02);
+  a04=(a04+a01);
+  if (res[0]!=0) res[0][4]=a04;
+  if (res[0]!=0) res[0][5]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f15(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_rates_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_rates_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_rates_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_rates_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "xdot";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* dsac_e_stance_times:(p[12])->(ts_tmax[2]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3421,7 +4017,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_times_alloc_mem(void) {
@@ -3506,7 +4102,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_times_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dsac_e_stance_contact:(x[7],p[12])->(nt[2]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3673,7 +4269,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_alloc_mem(void) {
@@ -3760,7 +4356,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dsac_e_stance_enabled:(x[7],p[12])->(enabled[6]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3850,7 +4446,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_enabled_alloc_mem(void) {
@@ -3937,7 +4533,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_enabled_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* dsac_e_stance_slip_pos_pre:(p[12])->(c[24]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4047,7 +4643,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_pre_alloc_mem(void) {
@@ -4132,7 +4728,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_pre_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_e_stance_slip_pos_f:(x[8],pc[36])->(xdot[8]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4421,7 +5017,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_f_alloc_mem(void) {
@@ -4508,7 +5104,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_f_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_stance_slip_pos_jac:(x[7],p[12])->(df_dx[7x7]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5567,7 +6163,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_jac_alloc_mem(void) {
@@ -5654,7 +6250,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_e_stance_slip_pos_mass:(x[7],p[12])->(M[3x3]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5726,7 +6322,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_mass_alloc_mem(void) {
@@ -5813,7 +6409,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_mass_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_e_stance_slip_pos_guards:(x[7],p[12])->(g[5]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6111,7 +6707,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_guards_alloc_mem(void) {
@@ -6198,7 +6794,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_guards_work_bytes(casadi_int *sz
 }
 
 /* dsac_e_stance_slip_pos_fg:(x[8],pc[36])->(xdot[8],g[5]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6492,7 +7088,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_fg_alloc_mem(void) {
@@ -6580,8 +7176,790 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_fg_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
+/* dsac_e_stance_slip_pos_rates:(x[7],xdot[7],p[12])->(dg_dt[5]) */
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100;
+  a000=arg[0][6];
+  a001=CLIMB_F(cos)(a000);
+  a002=arg[1][6];
+  a003=(a001*a002);
+  if (res[0]!=0) res[0][0]=a003;
+  a003=arg[0][2];
+  a004=CLIMB_F(cos)(a003);
+  a005=arg[2][2];
+  a006=arg[2][1];
+  a007=(a005*a006);
+  a008=arg[2][8];
+  a009=arg[2][0];
+  a010=(a008*a009);
+  a011=(a008*a006);
+  a010=(a010+a011);
+  a011=arg[2][3];
+  a012=(a011*a009);
+  a013=arg[0][5];
+  a014=casadi_sq(a013);
+  a015=(a012*a014);
+  a016=(a015*a004);
+  a010=(a010+a016);
+  a016=arg[2][4];
+  a017=(a016*a006);
+  a018=(a017*a014);
+  a019=arg[2][10];
+  a000=CLIMB_F(sin)(a000);
+  a020=(a019*a000);
+  a021=CLIMB_F(cos)(a020);
+  a022=(a004*a021);
+  a003=CLIMB_F(sin)(a003);
+  a020=CLIMB_F(sin)(a020);
+  a023=(a003*a020);
+  a022=(a022-a023);
+  a023=(a018*a022);
+  a010=(a010-a023);
+  a014=(a007*a014);
+  a023=(a014*a004);
+  a010=(a010+a023);
+  a023=(a019*a016);
+  a024=(a023*a006);
+  a025=arg[2][9];
+  a026=casadi_sq(a025);
+  a024=(a024*a026);
+  a027=(a024*a000);
+  a028=(a003*a021);
+  a029=(a004*a020);
+  a028=(a028+a029);
+  a029=(a027*a028);
+  a010=(a010+a029);
+  a029=casadi_sq(a019);
+  a029=(a029*a016);
+  a030=(a029*a006);
+  a030=(a030*a026);
+  a031=casadi_sq(a001);
+  a032=(a030*a031);
+  a033=(a032*a022);
+  a010=(a010-a033);
+  a033=-CLIMB_R(2.);
+  a034=(a033*a019);
+  a034=(a034*a016);
+  a034=(a034*a006);
+  a034=(a034*a025);
+  a035=(a034*a013);
+  a036=(a035*a001);
+  a037=(a036*a022);
+  a010=(a010+a037);
+  a037=(a012*a004);
+  a038=(a017*a022);
+  a037=(a037-a038);
+  a038=(a007*a004);
+  a037=(a037+a038);
+  a038=(a009+a006);
+  a039=CLIMB_R(1.);
+  a040=casadi_sq(a038);
+  a040=(a039+a040);
+  a041=casadi_sq(a037);
+  a040=(a040+a041);
+  a040=CLIMB_F(sqrt)(a040);
+  a041=(a038/a040);
+  a042=(a037*a041);
+  a043=arg[2][5];
+  a044=arg[2][6];
+  a043=(a043+a044);
+  a045=casadi_sq(a011);
+  a045=(a045*a009);
+  a043=(a043+a045);
+  a045=casadi_sq(a016);
+  a046=(a045*a006);
+  a043=(a043+a046);
+  a046=casadi_sq(a005);
+  a046=(a046*a006);
+  a043=(a043+a046);
+  a033=(a033*a016);
+  a033=(a033*a005);
+  a033=(a033*a006);
+  a046=(a033*a021);
+  a043=(a043+a046);
+  a046=(a037/a040);
+  a047=(a043*a046);
+  a042=(a042+a047);
+  a047=(a042/a040);
+  a048=(a041/a040);
+  a049=casadi_sq(a048);
+  a050=casadi_sq(a041);
+  a039=(a039-a050);
+  a050=casadi_sq(a039);
+  a049=(a049+a050);
+  a050=arg[2][11];
+  a051=casadi_sq(a050);
+  a049=(a049+a051);
+  a051=(a041*a046);
+  a052=casadi_sq(a051);
+  a049=(a049+a052);
+  a049=CLIMB_F(sqrt)(a049);
+  a052=(a048/a049);
+  a053=(a047*a052);
+  a054=(a042*a041);
+  a054=(a037-a054);
+  a055=(a039/a049);
+  a056=(a054*a055);
+  a053=(a053+a056);
+  a056=(a012*a003);
+  a057=(a017*a028);
+  a056=(a056-a057);
+  a057=(a007*a003);
+  a056=(a056+a057);
+  a050=(a050/a049);
+  a057=(a056*a050);
+  a053=(a053-a057);
+  a057=(a042*a046);
+  a057=(a043-a057);
+  a058=(a051/a049);
+  a059=(a057*a058);
+  a053=(a053-a059);
+  a059=(a053/a049);
+  a060=(a053*a052);
+  a060=(a060-a047);
+  a061=(a056*a046);
+  a062=(a061/a040);
+  a063=(a062*a052);
+  a064=(a061*a041);
+  a065=(a064*a055);
+  a063=(a063-a065);
+  a065=(a038*a050);
+  a063=(a063-a065);
+  a065=(a061*a046);
+  a065=(a056-a065);
+  a066=(a065*a058);
+  a063=(a063-a066);
+  a066=(a063*a052);
+  a066=(a066-a062);
+  a067=casadi_sq(a066);
+  a068=(a063*a055);
+  a068=(a064+a068);
+  a069=casadi_sq(a068);
+  a067=(a067+a069);
+  a069=(a063*a050);
+  a069=(a038+a069);
+  a070=casadi_sq(a069);
+  a067=(a067+a070);
+  a070=(a063*a058);
+  a070=(a065+a070);
+  a071=casadi_sq(a070);
+  a067=(a067+a071);
+  a067=CLIMB_F(sqrt)(a067);
+  a071=(a066/a067);
+  a072=(a060*a071);
+  a073=(a053*a055);
+  a073=(a054-a073);
+  a074=(a068/a067);
+  a075=(a073*a074);
+  a072=(a072-a075);
+  a075=(a053*a050);
+  a075=(a056+a075);
+  a076=(a069/a067);
+  a077=(a075*a076);
+  a072=(a072+a077);
+  a077=(a053*a058);
+  a077=(a057+a077);
+  a078=(a070/a067);
+  a079=(a077*a078);
+  a072=(a072+a079);
+  a079=(a063/a049);
+  a080=(a079/a067);
+  a081=(a072*a080);
+  a059=(a059-a081);
+  a081=(a072*a071);
+  a081=(a060-a081);
+  a082=casadi_sq(a081);
+  a083=(a072*a074);
+  a083=(a073+a083);
+  a084=casadi_sq(a083);
+  a082=(a082+a084);
+  a084=(a072*a076);
+  a084=(a075-a084);
+  a085=casadi_sq(a084);
+  a082=(a082+a085);
+  a085=(a072*a078);
+  a085=(a077-a085);
+  a086=casadi_sq(a085);
+  a082=(a082+a086);
+  a082=CLIMB_F(sqrt)(a082);
+  a086=(a059/a082);
+  a087=(a010*a086);
+  a088=(a087/a082);
+  a089=(a084+a084);
+  a090=(a083/a082);
+  a091=(a018*a028);
+  a092=(a015*a003);
+  a091=(a091-a092);
+  a092=(a014*a003);
+  a091=(a091-a092);
+  a092=(a027*a022);
+  a091=(a091+a092);
+  a092=(a030*a028);
+  a093=(a092*a031);
+  a091=(a091+a093);
+  a093=CLIMB_R(2.);
+  a093=(a093*a019);
+  a093=(a093*a016);
+  a094=(a093*a006);
+  a094=(a094*a025);
+  a095=(a094*a013);
+  a096=(a095*a028);
+  a097=(a096*a001);
+  a091=(a091+a097);
+  a097=(a090*a091);
+  a084=(a084/a082);
+  a098=(a084*a010);
+  a097=(a097+a098);
+  a098=(a085/a082);
+  a011=(a011*a008);
+  a011=(a011*a009);
+  a009=(a011*a003);
+  a044=(a019*a044);
+  a044=(a044*a026);
+  a099=(a044*a000);
+  a009=(a009-a099);
+  a016=(a016*a008);
+  a016=(a016*a006);
+  a099=(a016*a028);
+  a009=(a009-a099);
+  a008=(a008*a005);
+  a008=(a008*a006);
+  a099=(a008*a003);
+  a009=(a009+a099);
+  a045=(a019*a045);
+  a045=(a045*a006);
+  a045=(a045*a026);
+  a099=(a045*a000);
+  a009=(a009-a099);
+  a023=(a023*a005);
+  a023=(a023*a006);
+  a023=(a023*a026);
+  a099=(a023*a000);
+  a100=(a099*a021);
+  a009=(a009+a100);
+  a029=(a029*a005);
+  a029=(a029*a006);
+  a029=(a029*a026);
+  a026=(a029*a020);
+  a100=(a026*a031);
+  a009=(a009+a100);
+  a093=(a093*a005);
+  a093=(a093*a006);
+  a093=(a093*a025);
+  a025=(a093*a013);
+  a006=(a025*a020);
+  a005=(a006*a001);
+  a009=(a009+a005);
+  a005=(a098*a009);
+  a097=(a097+a005);
+  a097=(a097/a082);
+  a005=(a097/a082);
+  a005=(a005*a059);
+  a059=(a098/a082);
+  a100=(a009*a086);
+  a059=(a059*a100);
+  a005=(a005+a059);
+  a059=(a084/a082);
+  a059=(a059*a087);
+  a005=(a005+a059);
+  a059=(a090/a082);
+  a087=(a091*a086);
+  a059=(a059*a087);
+  a005=(a005+a059);
+  a059=(a082+a082);
+  a005=(a005/a059);
+  a089=(a089*a005);
+  a088=(a088-a089);
+  a081=(a081+a081);
+  a081=(a081*a005);
+  a089=(a071*a081);
+  a059=(a097*a080);
+  a100=(a100/a082);
+  a085=(a085+a085);
+  a085=(a085*a005);
+  a100=(a100-a085);
+  a085=(a078*a100);
+  a059=(a059+a085);
+  a085=(a076*a088);
+  a059=(a059+a085);
+  a089=(a089-a059);
+  a087=(a087/a082);
+  a083=(a083+a083);
+  a083=(a083*a005);
+  a087=(a087-a083);
+  a083=(a074*a087);
+  a089=(a089+a083);
+  a083=(a076*a089);
+  a083=(a088+a083);
+  a005=(a009*a080);
+  a082=(a072*a100);
+  a005=(a005-a082);
+  a077=(a077*a089);
+  a005=(a005+a077);
+  a077=(a005/a067);
+  a070=(a070+a070);
+  a082=(a074*a091);
+  a059=(a076*a010);
+  a082=(a082-a059);
+  a059=(a078*a009);
+  a082=(a082-a059);
+  a059=(a072*a097);
+  a082=(a082+a059);
+  a082=(a082/a067);
+  a059=(a082/a067);
+  a059=(a059*a079);
+  a079=(a078/a067);
+  a079=(a079*a005);
+  a059=(a059-a079);
+  a079=(a076/a067);
+  a005=(a010*a080);
+  a088=(a072*a088);
+  a005=(a005-a088);
+  a075=(a075*a089);
+  a005=(a005+a075);
+  a079=(a079*a005);
+  a059=(a059-a079);
+  a079=(a074/a067);
+  a075=(a072*a087);
+  a088=(a091*a080);
+  a075=(a075-a088);
+  a073=(a073*a089);
+  a075=(a075-a073);
+  a079=(a079*a075);
+  a059=(a059-a079);
+  a079=(a071/a067);
+  a072=(a072*a081);
+  a060=(a060*a089);
+  a072=(a072+a060);
+  a079=(a079*a072);
+  a059=(a059-a079);
+  a079=(a067+a067);
+  a059=(a059/a079);
+  a070=(a070*a059);
+  a077=(a077+a070);
+  a070=(a058*a077);
+  a079=(a082/a049);
+  a070=(a070-a079);
+  a005=(a005/a067);
+  a069=(a069+a069);
+  a069=(a069*a059);
+  a005=(a005+a069);
+  a069=(a050*a005);
+  a070=(a070+a069);
+  a075=(a075/a067);
+  a068=(a068+a068);
+  a068=(a068*a059);
+  a075=(a075+a068);
+  a068=(a055*a075);
+  a070=(a070+a068);
+  a072=(a072/a067);
+  a066=(a066+a066);
+  a066=(a066*a059);
+  a072=(a072+a066);
+  a066=(a052*a072);
+  a070=(a070+a066);
+  a066=(a058*a070);
+  a066=(a077-a066);
+  a059=(a083+a066);
+  a067=(a055*a070);
+  a067=(a075-a067);
+  a068=(a041*a067);
+  a069=(a046*a066);
+  a068=(a068-a069);
+  a069=(a052*a070);
+  a069=(a069-a072);
+  a079=(a069/a040);
+  a068=(a068+a079);
+  a079=(a046*a068);
+  a059=(a059+a079);
+  a079=(a097/a049);
+  a060=(a078*a089);
+  a100=(a100+a060);
+  a060=(a058*a100);
+  a079=(a079+a060);
+  a060=(a050*a083);
+  a079=(a079+a060);
+  a071=(a071*a089);
+  a071=(a071-a081);
+  a081=(a052*a071);
+  a079=(a079+a081);
+  a089=(a074*a089);
+  a087=(a087-a089);
+  a089=(a055*a087);
+  a079=(a079-a089);
+  a089=(a050*a079);
+  a059=(a059-a089);
+  a089=(a007*a059);
+  a081=(a012*a059);
+  a089=(a089+a081);
+  a078=(a078*a080);
+  a098=(a098*a086);
+  a078=(a078+a098);
+  a098=(a058/a049);
+  a078=(a078+a098);
+  a008=(a008*a078);
+  a089=(a089+a008);
+  a011=(a011*a078);
+  a089=(a089+a011);
+  a090=(a090*a086);
+  a074=(a074*a080);
+  a090=(a090-a074);
+  a074=(a055/a049);
+  a090=(a090-a074);
+  a011=(a014*a090);
+  a089=(a089-a011);
+  a011=(a015*a090);
+  a089=(a089-a011);
+  a089=(a004*a089);
+  a011=(a001*a090);
+  a095=(a095*a011);
+  a059=(a017*a059);
+  a016=(a016*a078);
+  a059=(a059+a016);
+  a095=(a095-a059);
+  a059=(a031*a090);
+  a059=(a030*a059);
+  a095=(a095+a059);
+  a059=(a018*a090);
+  a095=(a095+a059);
+  a076=(a076*a080);
+  a084=(a084*a086);
+  a076=(a076+a084);
+  a084=(a050/a049);
+  a076=(a076+a084);
+  a086=(a027*a076);
+  a095=(a095+a086);
+  a095=(a022*a095);
+  a027=(a027*a090);
+  a036=(a036*a076);
+  a027=(a027+a036);
+  a032=(a032*a076);
+  a027=(a027-a032);
+  a018=(a018*a076);
+  a027=(a027-a018);
+  a018=(a055*a079);
+  a018=(a087+a018);
+  a032=(a052*a079);
+  a032=(a032-a071);
+  a036=(a032/a040);
+  a086=(a058*a079);
+  a086=(a100-a086);
+  a080=(a046*a086);
+  a059=(a041*a018);
+  a080=(a080+a059);
+  a036=(a036-a080);
+  a080=(a041*a036);
+  a080=(a018+a080);
+  a068=(a056*a068);
+  a066=(a061*a066);
+  a068=(a068-a066);
+  a066=(a042*a086);
+  a068=(a068-a066);
+  a043=(a043*a036);
+  a068=(a068+a043);
+  a100=(a053*a100);
+  a077=(a063*a077);
+  a100=(a100+a077);
+  a065=(a065*a070);
+  a100=(a100-a065);
+  a057=(a057*a079);
+  a100=(a100-a057);
+  a057=(a009/a049);
+  a100=(a100+a057);
+  a057=(a100/a049);
+  a051=(a051+a051);
+  a050=(a050*a010);
+  a055=(a055*a091);
+  a050=(a050-a055);
+  a058=(a058*a009);
+  a050=(a050+a058);
+  a097=(a053*a097);
+  a050=(a050+a097);
+  a082=(a063*a082);
+  a050=(a050-a082);
+  a050=(a050/a049);
+  a050=(a050/a049);
+  a052=(a052/a049);
+  a072=(a063*a072);
+  a082=(a062*a070);
+  a072=(a072+a082);
+  a071=(a053*a071);
+  a072=(a072+a071);
+  a071=(a047*a079);
+  a072=(a072+a071);
+  a052=(a052*a072);
+  a050=(a050+a052);
+  a098=(a098*a100);
+  a050=(a050+a098);
+  a075=(a063*a075);
+  a064=(a064*a070);
+  a075=(a075-a064);
+  a087=(a053*a087);
+  a075=(a075-a087);
+  a054=(a054*a079);
+  a075=(a075+a054);
+  a091=(a091/a049);
+  a075=(a075-a091);
+  a074=(a074*a075);
+  a050=(a050+a074);
+  a053=(a053*a083);
+  a063=(a063*a005);
+  a053=(a053+a063);
+  a038=(a038*a070);
+  a053=(a053-a038);
+  a056=(a056*a079);
+  a053=(a053-a056);
+  a010=(a010/a049);
+  a053=(a053+a010);
+  a084=(a084*a053);
+  a050=(a050+a084);
+  a084=(a049+a049);
+  a050=(a050/a084);
+  a051=(a051*a050);
+  a057=(a057-a051);
+  a051=(a041*a057);
+  a068=(a068+a051);
+  a051=(a068/a040);
+  a080=(a080+a051);
+  a051=(a037+a037);
+  a062=(a062/a040);
+  a062=(a062*a069);
+  a047=(a047/a040);
+  a047=(a047*a032);
+  a062=(a062+a047);
+  a047=(a046/a040);
+  a047=(a047*a068);
+  a062=(a062+a047);
+  a047=(a048/a040);
+  a072=(a072/a049);
+  a068=(a048+a048);
+  a068=(a068*a050);
+  a072=(a072-a068);
+  a047=(a047*a072);
+  a062=(a062+a047);
+  a061=(a061*a067);
+  a042=(a042*a018);
+  a061=(a061-a042);
+  a037=(a037*a036);
+  a061=(a061+a037);
+  a057=(a046*a057);
+  a061=(a061+a057);
+  a041=(a041+a041);
+  a075=(a075/a049);
+  a039=(a039+a039);
+  a039=(a039*a050);
+  a075=(a075-a039);
+  a041=(a041*a075);
+  a061=(a061-a041);
+  a072=(a072/a040);
+  a061=(a061+a072);
+  a048=(a048*a061);
+  a062=(a062+a048);
+  a040=(a040+a040);
+  a062=(a062/a040);
+  a051=(a051*a062);
+  a080=(a080-a051);
+  a051=(a017*a080);
+  a027=(a027-a051);
+  a027=(a028*a027);
+  a095=(a095-a027);
+  a089=(a089+a095);
+  a014=(a014*a076);
+  a015=(a015*a076);
+  a014=(a014+a015);
+  a015=(a007*a080);
+  a014=(a014+a015);
+  a080=(a012*a080);
+  a014=(a014+a080);
+  a014=(a003*a014);
+  a089=(a089-a014);
+  a014=arg[1][2];
+  a089=(a089*a014);
+  a014=(a001*a078);
+  a080=(a020*a014);
+  a093=(a093*a080);
+  a011=(a028*a011);
+  a094=(a094*a011);
+  a093=(a093+a094);
+  a094=(a022*a076);
+  a011=(a001*a094);
+  a034=(a034*a011);
+  a093=(a093+a034);
+  a013=(a013+a013);
+  a034=(a028*a090);
+  a034=(a017*a034);
+  a003=(a003*a090);
+  a011=(a007*a003);
+  a003=(a012*a003);
+  a011=(a011+a003);
+  a034=(a034-a011);
+  a004=(a004*a076);
+  a007=(a007*a004);
+  a034=(a034+a007);
+  a017=(a017*a094);
+  a034=(a034-a017);
+  a012=(a012*a004);
+  a034=(a034+a012);
+  a013=(a013*a034);
+  a093=(a093+a013);
+  a013=arg[1][5];
+  a093=(a093*a013);
+  a089=(a089+a093);
+  a093=(a021*a078);
+  a023=(a023*a093);
+  a045=(a045*a078);
+  a023=(a023-a045);
+  a044=(a044*a078);
+  a023=(a023-a044);
+  a022=(a022*a090);
+  a022=(a024*a022);
+  a023=(a023+a022);
+  a028=(a028*a076);
+  a024=(a024*a028);
+  a023=(a023+a024);
+  a025=(a025*a014);
+  a031=(a031*a078);
+  a029=(a029*a031);
+  a025=(a025+a029);
+  a021=(a021*a025);
+  a046=(a046*a036);
+  a086=(a086+a046);
+  a033=(a033*a086);
+  a099=(a099*a078);
+  a033=(a033+a099);
+  a020=(a020*a033);
+  a021=(a021-a020);
+  a021=(a021+a095);
+  a019=(a019*a021);
+  a023=(a023+a019);
+  a023=(a001*a023);
+  a006=(a006*a078);
+  a096=(a096*a090);
+  a006=(a006+a096);
+  a035=(a035*a094);
+  a006=(a006+a035);
+  a001=(a001+a001);
+  a026=(a026*a078);
+  a092=(a092*a090);
+  a026=(a026+a092);
+  a030=(a030*a094);
+  a026=(a026-a030);
+  a001=(a001*a026);
+  a006=(a006+a001);
+  a000=(a000*a006);
+  a023=(a023-a000);
+  a023=(a023*a002);
+  a089=(a089+a023);
+  if (res[0]!=0) res[0][1]=a089;
+  a089=arg[1][4];
+  if (res[0]!=0) res[0][2]=a089;
+  if (res[0]!=0) res[0][3]=a089;
+  if (res[0]!=0) res[0][4]=a089;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f25(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_rates_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_rates_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_rates_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_rates_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_pos_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_pos_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_pos_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "xdot";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_pos_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* dsac_e_stance_slip_pos_times:(p[12])->(ts_tmax[2]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6596,7 +7974,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_times_alloc_mem(void) {
@@ -6681,7 +8059,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_times_work_bytes(casadi_int *sz_
 }
 
 /* dsac_e_stance_slip_pos_contact:(x[7],p[12])->(nt[2]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6977,7 +8355,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_contact_alloc_mem(void) {
@@ -7064,7 +8442,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_contact_work_bytes(casadi_int *s
 }
 
 /* dsac_e_stance_slip_pos_enabled:(x[7],p[12])->(enabled[5]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7378,7 +8756,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_enabled_alloc_mem(void) {
@@ -7465,7 +8843,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_enabled_work_bytes(casadi_int *s
 }
 
 /* dsac_e_stance_slip_neg_pre:(p[12])->(c[24]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7575,7 +8953,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_pre_alloc_mem(void) {
@@ -7660,7 +9038,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_pre_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_e_stance_slip_neg_f:(x[8],pc[36])->(xdot[8]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7949,7 +9327,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_f_alloc_mem(void) {
@@ -8036,7 +9414,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_f_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_stance_slip_neg_jac:(x[7],p[12])->(df_dx[7x7]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9095,7 +10473,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_jac_alloc_mem(void) {
@@ -9182,7 +10560,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_e_stance_slip_neg_mass:(x[7],p[12])->(M[3x3]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9254,7 +10632,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_mass_alloc_mem(void) {
@@ -9341,7 +10719,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_mass_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_e_stance_slip_neg_guards:(x[7],p[12])->(g[5]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9639,7 +11017,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_guards_alloc_mem(void) {
@@ -9726,7 +11104,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_guards_work_bytes(casadi_int *sz
 }
 
 /* dsac_e_stance_slip_neg_fg:(x[8],pc[36])->(xdot[8],g[5]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10020,7 +11398,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_fg_alloc_mem(void) {
@@ -10108,8 +11486,790 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_fg_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
+/* dsac_e_stance_slip_neg_rates:(x[7],xdot[7],p[12])->(dg_dt[5]) */
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100;
+  a000=arg[0][6];
+  a001=CLIMB_F(cos)(a000);
+  a002=arg[1][6];
+  a003=(a001*a002);
+  if (res[0]!=0) res[0][0]=a003;
+  a003=arg[0][2];
+  a004=CLIMB_F(cos)(a003);
+  a005=arg[2][2];
+  a006=arg[2][1];
+  a007=(a005*a006);
+  a008=arg[2][8];
+  a009=arg[2][0];
+  a010=(a008*a009);
+  a011=(a008*a006);
+  a010=(a010+a011);
+  a011=arg[2][3];
+  a012=(a011*a009);
+  a013=arg[0][5];
+  a014=casadi_sq(a013);
+  a015=(a012*a014);
+  a016=(a015*a004);
+  a010=(a010+a016);
+  a016=arg[2][4];
+  a017=(a016*a006);
+  a018=(a017*a014);
+  a019=arg[2][10];
+  a000=CLIMB_F(sin)(a000);
+  a020=(a019*a000);
+  a021=CLIMB_F(cos)(a020);
+  a022=(a004*a021);
+  a003=CLIMB_F(sin)(a003);
+  a020=CLIMB_F(sin)(a020);
+  a023=(a003*a020);
+  a022=(a022-a023);
+  a023=(a018*a022);
+  a010=(a010-a023);
+  a014=(a007*a014);
+  a023=(a014*a004);
+  a010=(a010+a023);
+  a023=(a019*a016);
+  a024=(a023*a006);
+  a025=arg[2][9];
+  a026=casadi_sq(a025);
+  a024=(a024*a026);
+  a027=(a024*a000);
+  a028=(a003*a021);
+  a029=(a004*a020);
+  a028=(a028+a029);
+  a029=(a027*a028);
+  a010=(a010+a029);
+  a029=casadi_sq(a019);
+  a029=(a029*a016);
+  a030=(a029*a006);
+  a030=(a030*a026);
+  a031=casadi_sq(a001);
+  a032=(a030*a031);
+  a033=(a032*a022);
+  a010=(a010-a033);
+  a033=-CLIMB_R(2.);
+  a034=(a033*a019);
+  a034=(a034*a016);
+  a034=(a034*a006);
+  a034=(a034*a025);
+  a035=(a034*a013);
+  a036=(a035*a001);
+  a037=(a036*a022);
+  a010=(a010+a037);
+  a037=(a012*a004);
+  a038=(a017*a022);
+  a037=(a037-a038);
+  a038=(a007*a004);
+  a037=(a037+a038);
+  a038=(a009+a006);
+  a039=CLIMB_R(1.);
+  a040=casadi_sq(a038);
+  a040=(a039+a040);
+  a041=casadi_sq(a037);
+  a040=(a040+a041);
+  a040=CLIMB_F(sqrt)(a040);
+  a041=(a038/a040);
+  a042=(a037*a041);
+  a043=arg[2][5];
+  a044=arg[2][6];
+  a043=(a043+a044);
+  a045=casadi_sq(a011);
+  a045=(a045*a009);
+  a043=(a043+a045);
+  a045=casadi_sq(a016);
+  a046=(a045*a006);
+  a043=(a043+a046);
+  a046=casadi_sq(a005);
+  a046=(a046*a006);
+  a043=(a043+a046);
+  a033=(a033*a016);
+  a033=(a033*a005);
+  a033=(a033*a006);
+  a046=(a033*a021);
+  a043=(a043+a046);
+  a046=(a037/a040);
+  a047=(a043*a046);
+  a042=(a042+a047);
+  a047=(a042/a040);
+  a048=(a041/a040);
+  a049=casadi_sq(a048);
+  a050=casadi_sq(a041);
+  a039=(a039-a050);
+  a050=casadi_sq(a039);
+  a049=(a049+a050);
+  a050=arg[2][11];
+  a051=casadi_sq(a050);
+  a049=(a049+a051);
+  a051=(a041*a046);
+  a052=casadi_sq(a051);
+  a049=(a049+a052);
+  a049=CLIMB_F(sqrt)(a049);
+  a052=(a048/a049);
+  a053=(a047*a052);
+  a054=(a042*a041);
+  a054=(a037-a054);
+  a055=(a039/a049);
+  a056=(a054*a055);
+  a053=(a053+a056);
+  a056=(a012*a003);
+  a057=(a017*a028);
+  a056=(a056-a057);
+  a057=(a007*a003);
+  a056=(a056+a057);
+  a050=(a050/a049);
+  a057=(a056*a050);
+  a053=(a053+a057);
+  a057=(a042*a046);
+  a057=(a043-a057);
+  a058=(a051/a049);
+  a059=(a057*a058);
+  a053=(a053-a059);
+  a059=(a053/a049);
+  a060=(a053*a052);
+  a060=(a060-a047);
+  a061=(a056*a046);
+  a062=(a061/a040);
+  a063=(a062*a052);
+  a064=(a061*a041);
+  a065=(a064*a055);
+  a063=(a063-a065);
+  a065=(a038*a050);
+  a063=(a063+a065);
+  a065=(a061*a046);
+  a065=(a056-a065);
+  a066=(a065*a058);
+  a063=(a063-a066);
+  a066=(a063*a052);
+  a066=(a066-a062);
+  a067=casadi_sq(a066);
+  a068=(a063*a055);
+  a068=(a064+a068);
+  a069=casadi_sq(a068);
+  a067=(a067+a069);
+  a069=(a063*a050);
+  a069=(a038-a069);
+  a070=casadi_sq(a069);
+  a067=(a067+a070);
+  a070=(a063*a058);
+  a070=(a065+a070);
+  a071=casadi_sq(a070);
+  a067=(a067+a071);
+  a067=CLIMB_F(sqrt)(a067);
+  a071=(a066/a067);
+  a072=(a060*a071);
+  a073=(a053*a055);
+  a073=(a054-a073);
+  a074=(a068/a067);
+  a075=(a073*a074);
+  a072=(a072-a075);
+  a075=(a053*a050);
+  a075=(a056-a075);
+  a076=(a069/a067);
+  a077=(a075*a076);
+  a072=(a072+a077);
+  a077=(a053*a058);
+  a077=(a057+a077);
+  a078=(a070/a067);
+  a079=(a077*a078);
+  a072=(a072+a079);
+  a079=(a063/a049);
+  a080=(a079/a067);
+  a081=(a072*a080);
+  a059=(a059-a081);
+  a081=(a072*a071);
+  a081=(a060-a081);
+  a082=casadi_sq(a081);
+  a083=(a072*a074);
+  a083=(a073+a083);
+  a084=casadi_sq(a083);
+  a082=(a082+a084);
+  a084=(a072*a076);
+  a084=(a075-a084);
+  a085=casadi_sq(a084);
+  a082=(a082+a085);
+  a085=(a072*a078);
+  a085=(a077-a085);
+  a086=casadi_sq(a085);
+  a082=(a082+a086);
+  a082=CLIMB_F(sqrt)(a082);
+  a086=(a059/a082);
+  a087=(a010*a086);
+  a088=(a087/a082);
+  a089=(a084+a084);
+  a090=(a083/a082);
+  a091=(a018*a028);
+  a092=(a015*a003);
+  a091=(a091-a092);
+  a092=(a014*a003);
+  a091=(a091-a092);
+  a092=(a027*a022);
+  a091=(a091+a092);
+  a092=(a030*a028);
+  a093=(a092*a031);
+  a091=(a091+a093);
+  a093=CLIMB_R(2.);
+  a093=(a093*a019);
+  a093=(a093*a016);
+  a094=(a093*a006);
+  a094=(a094*a025);
+  a095=(a094*a013);
+  a096=(a095*a028);
+  a097=(a096*a001);
+  a091=(a091+a097);
+  a097=(a090*a091);
+  a084=(a084/a082);
+  a098=(a084*a010);
+  a097=(a097+a098);
+  a098=(a085/a082);
+  a011=(a011*a008);
+  a011=(a011*a009);
+  a009=(a011*a003);
+  a044=(a019*a044);
+  a044=(a044*a026);
+  a099=(a044*a000);
+  a009=(a009-a099);
+  a016=(a016*a008);
+  a016=(a016*a006);
+  a099=(a016*a028);
+  a009=(a009-a099);
+  a008=(a008*a005);
+  a008=(a008*a006);
+  a099=(a008*a003);
+  a009=(a009+a099);
+  a045=(a019*a045);
+  a045=(a045*a006);
+  a045=(a045*a026);
+  a099=(a045*a000);
+  a009=(a009-a099);
+  a023=(a023*a005);
+  a023=(a023*a006);
+  a023=(a023*a026);
+  a099=(a023*a000);
+  a100=(a099*a021);
+  a009=(a009+a100);
+  a029=(a029*a005);
+  a029=(a029*a006);
+  a029=(a029*a026);
+  a026=(a029*a020);
+  a100=(a026*a031);
+  a009=(a009+a100);
+  a093=(a093*a005);
+  a093=(a093*a006);
+  a093=(a093*a025);
+  a025=(a093*a013);
+  a006=(a025*a020);
+  a005=(a006*a001);
+  a009=(a009+a005);
+  a005=(a098*a009);
+  a097=(a097+a005);
+  a097=(a097/a082);
+  a005=(a097/a082);
+  a005=(a005*a059);
+  a059=(a098/a082);
+  a100=(a009*a086);
+  a059=(a059*a100);
+  a005=(a005+a059);
+  a059=(a084/a082);
+  a059=(a059*a087);
+  a005=(a005+a059);
+  a059=(a090/a082);
+  a087=(a091*a086);
+  a059=(a059*a087);
+  a005=(a005+a059);
+  a059=(a082+a082);
+  a005=(a005/a059);
+  a089=(a089*a005);
+  a088=(a088-a089);
+  a081=(a081+a081);
+  a081=(a081*a005);
+  a089=(a071*a081);
+  a059=(a097*a080);
+  a100=(a100/a082);
+  a085=(a085+a085);
+  a085=(a085*a005);
+  a100=(a100-a085);
+  a085=(a078*a100);
+  a059=(a059+a085);
+  a085=(a076*a088);
+  a059=(a059+a085);
+  a089=(a089-a059);
+  a087=(a087/a082);
+  a083=(a083+a083);
+  a083=(a083*a005);
+  a087=(a087-a083);
+  a083=(a074*a087);
+  a089=(a089+a083);
+  a083=(a076*a089);
+  a083=(a088+a083);
+  a005=(a009*a080);
+  a082=(a072*a100);
+  a005=(a005-a082);
+  a077=(a077*a089);
+  a005=(a005+a077);
+  a077=(a005/a067);
+  a070=(a070+a070);
+  a082=(a074*a091);
+  a059=(a076*a010);
+  a082=(a082-a059);
+  a059=(a078*a009);
+  a082=(a082-a059);
+  a059=(a072*a097);
+  a082=(a082+a059);
+  a082=(a082/a067);
+  a059=(a082/a067);
+  a059=(a059*a079);
+  a079=(a078/a067);
+  a079=(a079*a005);
+  a059=(a059-a079);
+  a079=(a076/a067);
+  a005=(a010*a080);
+  a088=(a072*a088);
+  a005=(a005-a088);
+  a075=(a075*a089);
+  a005=(a005+a075);
+  a079=(a079*a005);
+  a059=(a059-a079);
+  a079=(a074/a067);
+  a075=(a072*a087);
+  a088=(a091*a080);
+  a075=(a075-a088);
+  a073=(a073*a089);
+  a075=(a075-a073);
+  a079=(a079*a075);
+  a059=(a059-a079);
+  a079=(a071/a067);
+  a072=(a072*a081);
+  a060=(a060*a089);
+  a072=(a072+a060);
+  a079=(a079*a072);
+  a059=(a059-a079);
+  a079=(a067+a067);
+  a059=(a059/a079);
+  a070=(a070*a059);
+  a077=(a077+a070);
+  a070=(a058*a077);
+  a079=(a082/a049);
+  a070=(a070-a079);
+  a005=(a005/a067);
+  a069=(a069+a069);
+  a069=(a069*a059);
+  a005=(a005+a069);
+  a069=(a050*a005);
+  a070=(a070-a069);
+  a075=(a075/a067);
+  a068=(a068+a068);
+  a068=(a068*a059);
+  a075=(a075+a068);
+  a068=(a055*a075);
+  a070=(a070+a068);
+  a072=(a072/a067);
+  a066=(a066+a066);
+  a066=(a066*a059);
+  a072=(a072+a066);
+  a066=(a052*a072);
+  a070=(a070+a066);
+  a066=(a058*a070);
+  a066=(a077-a066);
+  a059=(a083+a066);
+  a067=(a055*a070);
+  a067=(a075-a067);
+  a068=(a041*a067);
+  a069=(a046*a066);
+  a068=(a068-a069);
+  a069=(a052*a070);
+  a069=(a069-a072);
+  a079=(a069/a040);
+  a068=(a068+a079);
+  a079=(a046*a068);
+  a059=(a059+a079);
+  a079=(a097/a049);
+  a060=(a078*a089);
+  a100=(a100+a060);
+  a060=(a058*a100);
+  a079=(a079+a060);
+  a060=(a050*a083);
+  a079=(a079-a060);
+  a071=(a071*a089);
+  a071=(a071-a081);
+  a081=(a052*a071);
+  a079=(a079+a081);
+  a089=(a074*a089);
+  a087=(a087-a089);
+  a089=(a055*a087);
+  a079=(a079-a089);
+  a089=(a050*a079);
+  a059=(a059+a089);
+  a089=(a007*a059);
+  a081=(a012*a059);
+  a089=(a089+a081);
+  a090=(a090*a086);
+  a074=(a074*a080);
+  a090=(a090-a074);
+  a074=(a055/a049);
+  a090=(a090-a074);
+  a081=(a014*a090);
+  a089=(a089-a081);
+  a081=(a015*a090);
+  a089=(a089-a081);
+  a078=(a078*a080);
+  a098=(a098*a086);
+  a078=(a078+a098);
+  a098=(a058/a049);
+  a078=(a078+a098);
+  a008=(a008*a078);
+  a089=(a089+a008);
+  a011=(a011*a078);
+  a089=(a089+a011);
+  a089=(a004*a089);
+  a076=(a076*a080);
+  a084=(a084*a086);
+  a076=(a076+a084);
+  a084=(a050/a049);
+  a076=(a076-a084);
+  a086=(a027*a076);
+  a059=(a017*a059);
+  a086=(a086-a059);
+  a059=(a001*a090);
+  a095=(a095*a059);
+  a086=(a086+a095);
+  a095=(a031*a090);
+  a095=(a030*a095);
+  a086=(a086+a095);
+  a095=(a018*a090);
+  a086=(a086+a095);
+  a016=(a016*a078);
+  a086=(a086-a016);
+  a086=(a022*a086);
+  a036=(a036*a076);
+  a032=(a032*a076);
+  a036=(a036-a032);
+  a018=(a018*a076);
+  a036=(a036-a018);
+  a027=(a027*a090);
+  a036=(a036+a027);
+  a027=(a055*a079);
+  a027=(a087+a027);
+  a018=(a052*a079);
+  a018=(a018-a071);
+  a032=(a018/a040);
+  a016=(a058*a079);
+  a016=(a100-a016);
+  a095=(a046*a016);
+  a080=(a041*a027);
+  a095=(a095+a080);
+  a032=(a032-a095);
+  a095=(a041*a032);
+  a095=(a027+a095);
+  a068=(a056*a068);
+  a066=(a061*a066);
+  a068=(a068-a066);
+  a066=(a042*a016);
+  a068=(a068-a066);
+  a043=(a043*a032);
+  a068=(a068+a043);
+  a100=(a053*a100);
+  a077=(a063*a077);
+  a100=(a100+a077);
+  a065=(a065*a070);
+  a100=(a100-a065);
+  a057=(a057*a079);
+  a100=(a100-a057);
+  a057=(a009/a049);
+  a100=(a100+a057);
+  a057=(a100/a049);
+  a051=(a051+a051);
+  a058=(a058*a009);
+  a055=(a055*a091);
+  a050=(a050*a010);
+  a055=(a055+a050);
+  a058=(a058-a055);
+  a097=(a053*a097);
+  a058=(a058+a097);
+  a082=(a063*a082);
+  a058=(a058-a082);
+  a058=(a058/a049);
+  a058=(a058/a049);
+  a052=(a052/a049);
+  a072=(a063*a072);
+  a082=(a062*a070);
+  a072=(a072+a082);
+  a071=(a053*a071);
+  a072=(a072+a071);
+  a071=(a047*a079);
+  a072=(a072+a071);
+  a052=(a052*a072);
+  a058=(a058+a052);
+  a038=(a038*a070);
+  a083=(a053*a083);
+  a005=(a063*a005);
+  a083=(a083+a005);
+  a038=(a038-a083);
+  a056=(a056*a079);
+  a038=(a038+a056);
+  a010=(a010/a049);
+  a038=(a038-a010);
+  a084=(a084*a038);
+  a058=(a058+a084);
+  a063=(a063*a075);
+  a064=(a064*a070);
+  a063=(a063-a064);
+  a053=(a053*a087);
+  a063=(a063-a053);
+  a054=(a054*a079);
+  a063=(a063+a054);
+  a091=(a091/a049);
+  a063=(a063-a091);
+  a074=(a074*a063);
+  a058=(a058+a074);
+  a098=(a098*a100);
+  a058=(a058+a098);
+  a098=(a049+a049);
+  a058=(a058/a098);
+  a051=(a051*a058);
+  a057=(a057-a051);
+  a051=(a041*a057);
+  a068=(a068+a051);
+  a051=(a068/a040);
+  a095=(a095+a051);
+  a051=(a037+a037);
+  a062=(a062/a040);
+  a062=(a062*a069);
+  a047=(a047/a040);
+  a047=(a047*a018);
+  a062=(a062+a047);
+  a047=(a048/a040);
+  a072=(a072/a049);
+  a018=(a048+a048);
+  a018=(a018*a058);
+  a072=(a072-a018);
+  a047=(a047*a072);
+  a062=(a062+a047);
+  a047=(a046/a040);
+  a047=(a047*a068);
+  a062=(a062+a047);
+  a061=(a061*a067);
+  a042=(a042*a027);
+  a061=(a061-a042);
+  a037=(a037*a032);
+  a061=(a061+a037);
+  a041=(a041+a041);
+  a063=(a063/a049);
+  a039=(a039+a039);
+  a039=(a039*a058);
+  a063=(a063-a039);
+  a041=(a041*a063);
+  a061=(a061-a041);
+  a072=(a072/a040);
+  a061=(a061+a072);
+  a057=(a046*a057);
+  a061=(a061+a057);
+  a048=(a048*a061);
+  a062=(a062+a048);
+  a040=(a040+a040);
+  a062=(a062/a040);
+  a051=(a051*a062);
+  a095=(a095-a051);
+  a051=(a017*a095);
+  a036=(a036-a051);
+  a036=(a028*a036);
+  a086=(a086-a036);
+  a089=(a089+a086);
+  a014=(a014*a076);
+  a015=(a015*a076);
+  a014=(a014+a015);
+  a015=(a007*a095);
+  a014=(a014+a015);
+  a095=(a012*a095);
+  a014=(a014+a095);
+  a014=(a003*a014);
+  a089=(a089-a014);
+  a014=arg[1][2];
+  a089=(a089*a014);
+  a014=(a022*a076);
+  a095=(a001*a014);
+  a034=(a034*a095);
+  a059=(a028*a059);
+  a094=(a094*a059);
+  a034=(a034+a094);
+  a013=(a013+a013);
+  a004=(a004*a076);
+  a094=(a007*a004);
+  a059=(a017*a014);
+  a094=(a094-a059);
+  a004=(a012*a004);
+  a094=(a094+a004);
+  a003=(a003*a090);
+  a007=(a007*a003);
+  a094=(a094-a007);
+  a012=(a012*a003);
+  a094=(a094-a012);
+  a012=(a028*a090);
+  a017=(a017*a012);
+  a094=(a094+a017);
+  a013=(a013*a094);
+  a034=(a034+a013);
+  a013=(a001*a078);
+  a094=(a020*a013);
+  a093=(a093*a094);
+  a034=(a034+a093);
+  a093=arg[1][5];
+  a034=(a034*a093);
+  a089=(a089+a034);
+  a028=(a028*a076);
+  a028=(a024*a028);
+  a022=(a022*a090);
+  a024=(a024*a022);
+  a028=(a028+a024);
+  a024=(a021*a078);
+  a023=(a023*a024);
+  a028=(a028+a023);
+  a045=(a045*a078);
+  a028=(a028-a045);
+  a044=(a044*a078);
+  a028=(a028-a044);
+  a025=(a025*a013);
+  a031=(a031*a078);
+  a029=(a029*a031);
+  a025=(a025+a029);
+  a021=(a021*a025);
+  a046=(a046*a032);
+  a016=(a016+a046);
+  a033=(a033*a016);
+  a099=(a099*a078);
+  a033=(a033+a099);
+  a020=(a020*a033);
+  a021=(a021-a020);
+  a021=(a021+a086);
+  a019=(a019*a021);
+  a028=(a028+a019);
+  a028=(a001*a028);
+  a035=(a035*a014);
+  a096=(a096*a090);
+  a035=(a035+a096);
+  a006=(a006*a078);
+  a035=(a035+a006);
+  a001=(a001+a001);
+  a092=(a092*a090);
+  a030=(a030*a014);
+  a092=(a092-a030);
+  a026=(a026*a078);
+  a092=(a092+a026);
+  a001=(a001*a092);
+  a035=(a035+a001);
+  a000=(a000*a035);
+  a028=(a028-a000);
+  a028=(a028*a002);
+  a089=(a089+a028);
+  if (res[0]!=0) res[0][1]=a089;
+  a089=arg[1][4];
+  if (res[0]!=0) res[0][2]=a089;
+  if (res[0]!=0) res[0][3]=a089;
+  if (res[0]!=0) res[0][4]=a089;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f35(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_rates_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_rates_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_rates_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_rates_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_stance_slip_neg_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_stance_slip_neg_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_stance_slip_neg_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "xdot";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_stance_slip_neg_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* dsac_e_stance_slip_neg_times:(p[12])->(ts_tmax[2]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10124,7 +12284,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f36(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_times_alloc_mem(void) {
@@ -10209,7 +12369,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_times_work_bytes(casadi_int *sz_
 }
 
 /* dsac_e_stance_slip_neg_contact:(x[7],p[12])->(nt[2]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10504,7 +12664,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_contact_alloc_mem(void) {
@@ -10591,7 +12751,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_contact_work_bytes(casadi_int *s
 }
 
 /* dsac_e_stance_slip_neg_enabled:(x[7],p[12])->(enabled[5]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10904,7 +13064,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_enabled_alloc_mem(void) {
@@ -10991,7 +13151,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_enabled_work_bytes(casadi_int *s
 }
 
 /* dsac_e_guard_fall_back_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -11010,7 +13170,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_alloc_mem(void) {
@@ -11097,7 +13257,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_work_bytes(casadi_int *sz_ar
 }
 
 /* dsac_e_guard_impact_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -11116,7 +13276,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_alloc_mem(void) {
@@ -11203,7 +13363,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_reset_impact:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11303,7 +13463,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f41(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_alloc_mem(void) {
@@ -11390,7 +13550,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* dsac_e_reset_impact_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11579,7 +13739,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f42(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_alloc_mem(void) {
@@ -11666,7 +13826,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_guard_impact_pulls_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -11685,7 +13845,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f43(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac_alloc_mem(void) {
@@ -11772,7 +13932,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac_work_bytes(casadi_int *sz
 }
 
 /* dsac_e_guard_impact_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -11791,7 +13951,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f44(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac_alloc_mem(void) {
@@ -11878,7 +14038,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac_work_bytes(casadi_int 
 }
 
 /* dsac_e_reset_impact_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12112,7 +14272,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f45(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_alloc_mem(void) {
@@ -12199,7 +14359,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_work_bytes(casadi_int *sz_
 }
 
 /* dsac_e_reset_impact_slip_neg_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13153,7 +15313,7 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
+  return casadi_f46(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac_alloc_mem(void) {
@@ -13240,7 +15400,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac_work_bytes(casadi_int 
 }
 
 /* dsac_e_guard_impact_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -13259,7 +15419,7 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f47(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac_alloc_mem(void) {
@@ -13346,7 +15506,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac_work_bytes(casadi_int 
 }
 
 /* dsac_e_reset_impact_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13580,7 +15740,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f48(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_alloc_mem(void) {
@@ -13667,7 +15827,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_work_bytes(casadi_int *sz_
 }
 
 /* dsac_e_reset_impact_slip_pos_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14621,7 +16781,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f49(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac_alloc_mem(void) {
@@ -14708,7 +16868,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac_work_bytes(casadi_int 
 }
 
 /* dsac_e_guard_motor_phase_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14727,7 +16887,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f46(arg, res, iw, w, mem);
+  return casadi_f50(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_alloc_mem(void) {
@@ -14814,7 +16974,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_work_bytes(casadi_int *sz_
 }
 
 /* dsac_e_reset_motor_phase:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14837,7 +16997,7 @@ static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f47(arg, res, iw, w, mem);
+  return casadi_f51(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_alloc_mem(void) {
@@ -14924,7 +17084,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_reset_motor_phase_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -14985,7 +17145,7 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f48(arg, res, iw, w, mem);
+  return casadi_f52(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_alloc_mem(void) {
@@ -15072,7 +17232,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_work_bytes(casadi_int *sz_
 }
 
 /* dsac_e_guard_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15091,7 +17251,7 @@ static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f49(arg, res, iw, w, mem);
+  return casadi_f53(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -15178,7 +17338,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac_work_bytes
 }
 
 /* dsac_e_reset_motor_phase_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15201,7 +17361,7 @@ static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f50(arg, res, iw, w, mem);
+  return casadi_f54(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_alloc_mem(void) {
@@ -15288,7 +17448,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_work_bytes(cas
 }
 
 /* dsac_e_reset_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -15349,7 +17509,7 @@ static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f51(arg, res, iw, w, mem);
+  return casadi_f55(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -15436,7 +17596,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac_work_bytes
 }
 
 /* dsac_e_guard_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15455,7 +17615,7 @@ static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f52(arg, res, iw, w, mem);
+  return casadi_f56(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -15542,7 +17702,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac_work_bytes
 }
 
 /* dsac_e_reset_motor_phase_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15565,7 +17725,7 @@ static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f53(arg, res, iw, w, mem);
+  return casadi_f57(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_alloc_mem(void) {
@@ -15652,7 +17812,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_work_bytes(cas
 }
 
 /* dsac_e_reset_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -15713,7 +17873,7 @@ static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f54(arg, res, iw, w, mem);
+  return casadi_f58(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -15800,7 +17960,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac_work_bytes
 }
 
 /* dsac_e_guard_release_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16003,7 +18163,7 @@ static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f55(arg, res, iw, w, mem);
+  return casadi_f59(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_alloc_mem(void) {
@@ -16090,7 +18250,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_reset_release:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16113,7 +18273,7 @@ static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f56(arg, res, iw, w, mem);
+  return casadi_f60(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_alloc_mem(void) {
@@ -16200,7 +18360,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* dsac_e_reset_release_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -16261,7 +18421,7 @@ static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f57(arg, res, iw, w, mem);
+  return casadi_f61(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_alloc_mem(void) {
@@ -16348,7 +18508,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_work_bytes(casadi_int *sz_arg,
 }
 
 /* dsac_e_guard_release_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17034,7 +19194,7 @@ static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f58(arg, res, iw, w, mem);
+  return casadi_f62(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -17121,7 +19281,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac_work_bytes(cas
 }
 
 /* dsac_e_reset_release_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17347,7 +19507,7 @@ static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f59(arg, res, iw, w, mem);
+  return casadi_f63(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_alloc_mem(void) {
@@ -17434,7 +19594,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_work_bytes(casadi_
 }
 
 /* dsac_e_reset_release_stance_slip_neg_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18375,7 +20535,7 @@ static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f60(arg, res, iw, w, mem);
+  return casadi_f64(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -18462,7 +20622,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac_work_bytes(cas
 }
 
 /* dsac_e_guard_release_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19148,7 +21308,7 @@ static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f61(arg, res, iw, w, mem);
+  return casadi_f65(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -19235,7 +21395,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac_work_bytes(cas
 }
 
 /* dsac_e_reset_release_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19461,7 +21621,7 @@ static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f62(arg, res, iw, w, mem);
+  return casadi_f66(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_alloc_mem(void) {
@@ -19548,7 +21708,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_work_bytes(casadi_
 }
 
 /* dsac_e_reset_release_stance_slip_pos_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20489,7 +22649,7 @@ static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f63(arg, res, iw, w, mem);
+  return casadi_f67(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -20576,7 +22736,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac_work_bytes(cas
 }
 
 /* dsac_e_guard_stance_slip_neg_begins_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20828,7 +22988,7 @@ static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f64(arg, res, iw, w, mem);
+  return casadi_f68(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -20915,7 +23075,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_work_bytes(casa
 }
 
 /* dsac_e_reset_stance_slip_neg_begins:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20938,7 +23098,7 @@ static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f65(arg, res, iw, w, mem);
+  return casadi_f69(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_alloc_mem(void) {
@@ -21025,7 +23185,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_work_bytes(casadi_i
 }
 
 /* dsac_e_reset_stance_slip_neg_begins_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21086,7 +23246,7 @@ static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f66(arg, res, iw, w, mem);
+  return casadi_f70(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -21173,7 +23333,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_work_bytes(casa
 }
 
 /* dsac_e_guard_stance_slip_neg_painleve_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21425,7 +23585,7 @@ static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f67(arg, res, iw, w, mem);
+  return casadi_f71(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_alloc_mem(void) {
@@ -21512,7 +23672,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_work_bytes(ca
 }
 
 /* dsac_e_guard_stance_slip_neg_reverses_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21531,7 +23691,7 @@ static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f68(arg, res, iw, w, mem);
+  return casadi_f72(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -21618,7 +23778,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_work_bytes(ca
 }
 
 /* dsac_e_reset_stance_slip_neg_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21641,7 +23801,7 @@ static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f69(arg, res, iw, w, mem);
+  return casadi_f73(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_alloc_mem(void) {
@@ -21728,7 +23888,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_work_bytes(casadi
 }
 
 /* dsac_e_reset_stance_slip_neg_reverses_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21789,7 +23949,7 @@ static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f70(arg, res, iw, w, mem);
+  return casadi_f74(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -21876,7 +24036,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_work_bytes(ca
 }
 
 /* dsac_e_guard_stance_slip_neg_sticks_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21895,7 +24055,7 @@ static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f71(arg, res, iw, w, mem);
+  return casadi_f75(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -21982,7 +24142,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_work_bytes(casa
 }
 
 /* dsac_e_reset_stance_slip_neg_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22005,7 +24165,7 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f72(arg, res, iw, w, mem);
+  return casadi_f76(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_alloc_mem(void) {
@@ -22092,7 +24252,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_work_bytes(casadi_i
 }
 
 /* dsac_e_reset_stance_slip_neg_sticks_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -22153,7 +24313,7 @@ static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f73(arg, res, iw, w, mem);
+  return casadi_f77(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -22240,7 +24400,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_work_bytes(casa
 }
 
 /* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -22259,7 +24419,7 @@ static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f74(arg, res, iw, w, mem);
+  return casadi_f78(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
@@ -22346,7 +24506,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_w
 }
 
 /* dsac_e_guard_stance_slip_pos_begins_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22598,7 +24758,7 @@ static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f75(arg, res, iw, w, mem);
+  return casadi_f79(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -22685,7 +24845,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_work_bytes(casa
 }
 
 /* dsac_e_reset_stance_slip_pos_begins:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22708,7 +24868,7 @@ static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f76(arg, res, iw, w, mem);
+  return casadi_f80(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_alloc_mem(void) {
@@ -22795,7 +24955,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_work_bytes(casadi_i
 }
 
 /* dsac_e_reset_stance_slip_pos_begins_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -22856,7 +25016,7 @@ static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f77(arg, res, iw, w, mem);
+  return casadi_f81(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -22943,7 +25103,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_work_bytes(casa
 }
 
 /* dsac_e_guard_stance_slip_pos_painleve_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23195,7 +25355,7 @@ static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f78(arg, res, iw, w, mem);
+  return casadi_f82(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_alloc_mem(void) {
@@ -23282,7 +25442,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_work_bytes(ca
 }
 
 /* dsac_e_guard_stance_slip_pos_reverses_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23301,7 +25461,7 @@ static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f79(arg, res, iw, w, mem);
+  return casadi_f83(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -23388,7 +25548,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_work_bytes(ca
 }
 
 /* dsac_e_reset_stance_slip_pos_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23411,7 +25571,7 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f80(arg, res, iw, w, mem);
+  return casadi_f84(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_alloc_mem(void) {
@@ -23498,7 +25658,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_work_bytes(casadi
 }
 
 /* dsac_e_reset_stance_slip_pos_reverses_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23559,7 +25719,7 @@ static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f81(arg, res, iw, w, mem);
+  return casadi_f85(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -23646,7 +25806,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_work_bytes(ca
 }
 
 /* dsac_e_guard_stance_slip_pos_sticks_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23665,7 +25825,7 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f82(arg, res, iw, w, mem);
+  return casadi_f86(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -23752,7 +25912,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_work_bytes(casa
 }
 
 /* dsac_e_reset_stance_slip_pos_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23775,7 +25935,7 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f83(arg, res, iw, w, mem);
+  return casadi_f87(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_alloc_mem(void) {
@@ -23862,7 +26022,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_work_bytes(casadi_i
 }
 
 /* dsac_e_reset_stance_slip_pos_sticks_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23923,7 +26083,7 @@ static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f84(arg, res, iw, w, mem);
+  return casadi_f88(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -24010,7 +26170,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_work_bytes(casa
 }
 
 /* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24029,7 +26189,7 @@ static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f85(arg, res, iw, w, mem);
+  return casadi_f89(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
@@ -24116,7 +26276,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_w
 }
 
 /* dsac_e_section_release_to:(s[3],p[12])->(x[7],dx_ds[7x3]) */
-static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24160,7 +26320,7 @@ static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f86(arg, res, iw, w, mem);
+  return casadi_f90(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_alloc_mem(void) {
@@ -24249,7 +26409,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_work_bytes(casadi_int *sz_arg
 }
 
 /* dsac_e_section_release_from:(x[7],p[12])->(s[3],ds_dx[3x7]) */
-static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24287,7 +26447,7 @@ static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f87(arg, res, iw, w, mem);
+  return casadi_f91(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_alloc_mem(void) {
@@ -24376,7 +26536,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_work_bytes(casadi_int *sz_a
 }
 
 /* dsac_e_section_release_sliding_to:(s[4],p[12])->(x[7],dx_ds[7x4]) */
-static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24428,7 +26588,7 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f88(arg, res, iw, w, mem);
+  return casadi_f92(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_alloc_mem(void) {
@@ -24517,7 +26677,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_work_bytes(casadi_int
 }
 
 /* dsac_e_section_release_sliding_from:(x[7],p[12])->(s[4],ds_dx[4x7]) */
-static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24564,7 +26724,7 @@ static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f89(arg, res, iw, w, mem);
+  return casadi_f93(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_alloc_mem(void) {
@@ -24653,7 +26813,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_work_bytes(casadi_i
 }
 
 /* dsac_e_section_phase_to:(s[2],p[12])->(x[7],dx_ds[7x2]) */
-static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24690,7 +26850,7 @@ static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f90(arg, res, iw, w, mem);
+  return casadi_f94(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_alloc_mem(void) {
@@ -24779,7 +26939,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_work_bytes(casadi_int *sz_arg, 
 }
 
 /* dsac_e_section_phase_from:(x[7],p[12])->(s[2],ds_dx[2x7]) */
-static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24808,7 +26968,7 @@ static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f91(arg, res, iw, w, mem);
+  return casadi_f95(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from_alloc_mem(void) {
