@@ -184,7 +184,7 @@ def test_malformed_option_text_with_json_is_one_error_object():
         "guess": ["simulate", "dsac", "--guess", "1,2", "--json"],
     })
     needles = {"set": "--set expects NAME=VALUE, got 'I1'", "range": "--range expects A:B with numbers",
-               "section": "no section 'nope' (valid: release, phase)", "guess": "--guess needs 3 values"}
+               "section": "no section 'nope' (valid: release, release_sliding, phase)", "guess": "--guess needs 3 values"}
     for key, needle in needles.items():
         rc, out, err = res[key]
         assert rc == 2 and needle in err, (key, rc, err)
