@@ -348,7 +348,7 @@ def verify_batch(model: Model, section, S, P, result, sample: int = 8, leaps: in
     rows = np.unique(np.linspace(0, S.shape[0] - 1, min(sample, S.shape[0])).round().astype(int))
     worst, agree, checked = 0.0, 0, []
     for i in rows:
-        if not (np.all(np.isfinite(S[i])) and np.all(np.isfinite(P[i]))):
+        if not (np.all(np.isfinite(S[i])) and model.params_valid(P[i])):
             continue
         try:
             ref, outcome, _ = reference_map(model, section, S[i], P[i], leaps=leaps, strict_entry=strict_entry,

@@ -47,7 +47,7 @@ def _casadi_batch(model, section, S, P, leaps, strict_entry, progress):
     images = np.full(S.shape, np.nan)
     outcomes = []
     for i in range(S.shape[0]):
-        if not (np.all(np.isfinite(S[i])) and np.all(np.isfinite(P[i]))):
+        if not (np.all(np.isfinite(S[i])) and model.params_valid(P[i])):
             outcomes.append("invalid_input")
         else:
             try:

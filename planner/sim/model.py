@@ -122,6 +122,11 @@ class Model:
         return names | {gd["name"] for gd in self.desc["groups"] if gd.get("solves") in names
                         and gd.get("expr") == gd.get("solves")}
 
+    def params_valid(self, p) -> bool:
+        """Every parameter finite, or +inf where its range admits it (as the C engine checks)."""
+        inf_ok = [bool((pd.get("range") or {}).get("infinite")) for pd in self.desc["parameters"]]
+        return all(math.isfinite(v) or (v == math.inf and ok) for v, ok in zip(np.asarray(p, float), inf_ok))
+
     def check_ranges(self, p, via=None):
         """Refuse a parameter vector outside the spec's admissible ranges (one line naming
         the parameter, its value and its range; `via`: parameter -> the group that set it)."""
