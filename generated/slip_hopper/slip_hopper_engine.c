@@ -663,20 +663,25 @@ static casadi_real graze_crossing(slip_hopper_workspace* ws, const phase_info* p
 static int starts_across(slip_hopper_workspace* ws, const phase_info* ph, const casadi_real* p, const int* active,
                          int disarm, const slip_hopper_options* opt) {
     casadi_real eps = sizeof(casadi_real) < sizeof(double) ? (casadi_real)1.1920929e-07 : (casadi_real)2.220446049250313e-16;
-    casadi_real ts_tmax[2], delta;
+    casadi_real ts_tmax[2], delta, r0[SLIP_HOPPER_NG_MAX];
     int i, q, probed = 0;
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
-        casadi_real gx = 0, gf = 0;
-        if (!active[i] || G->direction == 0 || ph->guard_ids[i] == disarm || G->at_entry >= 0) continue;
+        casadi_real dgs = 0, xs = 0, fs = 0;
+        if (!active[i] || G->direction == 0 || ph->guard_ids[i] == disarm || G->at_entry != -1) continue;
         call1(ws, G->jac, ws->y, p, ws->dg, NULL);
         for (q = 0; q < ph->nx; q++) {
-            gx += CLIMB_F(fabs)(ws->dg[q] * ws->y[q]);
-            gf += CLIMB_F(fabs)(ws->dg[q] * ws->k[0][q]);
+            dgs += CLIMB_F(fabs)(ws->dg[q]);
+            if (CLIMB_F(fabs)(ws->y[q]) > xs) xs = CLIMB_F(fabs)(ws->y[q]);
+            if (CLIMB_F(fabs)(ws->k[0][q]) > fs) fs = CLIMB_F(fabs)(ws->k[0][q]);
         }
-        /* rounding of g and of its rate: a few ulps of their terms */
-        if (!(CLIMB_F(fabs)(ws->g[i]) <= 64 * eps * gx) || !(CLIMB_F(fabs)(ws->r[i]) <= 64 * eps * gf)) continue;
+        /* rounding of g and of its rate: a few ulps of the state's and its rate's magnitude (a
+         * velocity left at 1e-19 by a mode switch's linear solve is at rest) */
+        if (!(CLIMB_F(fabs)(ws->g[i]) <= 64 * eps * dgs * xs) || !(CLIMB_F(fabs)(ws->r[i]) <= 64 * eps * dgs * fs))
+            continue;
         ws->g[i] = 0;
+        r0[i] = ws->r[i];
+        ws->r[i] = 0;
         if (!probed) {
             /* the rates after a step of 1e-9 of the time scale (1e-3 in float) from the start, on
              * the genuine flow; the rates' rounding stays well below their change there */
@@ -686,7 +691,8 @@ static int starts_across(slip_hopper_workspace* ws, const phase_info* ph, const 
             call3(ws, ph->rates, ws->ynew, ws->k[12], p, ws->rtmp);
             probed = 1;
         }
-        if (G->direction * ws->rtmp[i] > 0) return i;
+        /* the change of the rate, not the rate: the start's own rate is rounding */
+        if (G->direction * (ws->rtmp[i] - r0[i]) > 0) return i;
     }
     return -1;
 }

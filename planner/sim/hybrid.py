@@ -44,7 +44,6 @@ OUTCOME_TEXT = {
                         "non-positive normal compliance (no unique rigid-body continuation)",
 }
 MAX_STEPS_PER_PHASE = 100_000   # Runge-Kutta steps one phase may take before step_limit_reached
-GRAZE_FLOOR = 1e-9     # hybrid.Simulator._graze_crossing: relative size of a real excursion past zero
 
 # outcomes the simulator itself gives (not a guard of the model): name -> meaning
 SIMULATOR_OUTCOMES = {
@@ -248,7 +247,7 @@ class Simulator:
                         continue
                     s = graze_suspect(dirs[i], h, gprev[i], gk[i], rprev[i], rk[i])
                     if s is not None:
-                        found = self._graze_crossing(flow, i, x, p, a, b, a + s, gprev[i], rprev[i], dirs[i], gk[i])
+                        found = self._graze_crossing(flow, i, x, p, a, b, a + s, gprev[i], rprev[i], dirs[i])
                         if found is not None:
                             grazes[i] = found
                             cands.append(i)
@@ -295,7 +294,9 @@ class Simulator:
 
     def _starts_across(self, flow, idx, dirs, xa, p, gvals, rates, disarm):
         """Index of the first active guard on its surface at the phase start (zero to rounding: a
-        few ulps of its terms) at rest relative to it (its rate too) whose rate after 1e-9 of the
+        few ulps of the state's magnitude) at rest relative to it (its rate too, against the state
+        derivative's magnitude: a velocity left at 1e-19 by a mode switch's linear solve is at
+        rest) whose rate changes across it in 1e-9 of the
         phase's time scale points across it (the DSAC's tip released with an acceleration into
         the take-off wall), else None; the others on their surface get the value 0 exactly in
         gvals, so the graze check sees them start on zero. As the compiled engine's starts_across."""
@@ -307,35 +308,32 @@ class Simulator:
             gd = self.guards[flow.guards[i]]
             if dirs[i] == 0 or flow.guards[i] in disarm or gd.get("at_entry"):
                 continue
-            dg = np.array(self.model.f(f"guard_{flow.guards[i]}_jac")(x, p)).ravel()
-            if not (abs(gvals[i]) <= 64 * eps * np.sum(np.abs(dg * x))
-                    and abs(rates[i]) <= 64 * eps * np.sum(np.abs(dg * f))):
+            dg = np.sum(np.abs(np.array(self.model.f(f"guard_{flow.guards[i]}_jac")(x, p)).ravel()))
+            if not (abs(gvals[i]) <= 64 * eps * dg * np.max(np.abs(x))
+                    and abs(rates[i]) <= 64 * eps * dg * np.max(np.abs(f))):
                 continue
-            gvals[i] = 0.0
+            rate0, gvals[i], rates[i] = rates[i], 0.0, 0.0
             delta = 1e-9 * flow.time_step(p) * STEPS_PER_TIME_SCALE * flow.refine
-            rate_after = float(flow.event_functions[i](xa, p, delta)[2])
+            # the change of the rate, not the rate: the start's own rate is rounding
+            rate_after = float(flow.event_functions[i](xa, p, delta)[2]) - rate0
             if dirs[i] * rate_after > 0:
                 return i
         return None
 
-    def _graze_crossing(self, flow, i, xc, p, a, b, s0, g_a, r_a, direction, g_b=0.0):
+    def _graze_crossing(self, flow, i, xc, p, a, b, s0, g_a, r_a, direction):
         """(duration of the extremum, guard value there) when guard i, on its pre-crossing side
         at both ends of the step [a, b] of the flow from xc, crosses zero before its extremum in
         the step; None when the true guard stays on its side. The extremum (dg/dt = 0) is found
         by a safeguarded secant on the rate, bracketed by the step's ends, starting at s0."""
         event = flow.event_functions[i]
         side = -float(np.sign(direction)) if direction else float(np.sign(g_a))
-        # an excursion past zero below GRAZE_FLOOR of the step's end values is rounding: a guard
-        # that starts on its surface (the tip at the take-off wall at release, its normal velocity
-        # and acceleration zero to rounding) is not a crossing until it goes measurably beyond
-        floor = GRAZE_FLOOR * max(abs(g_a), abs(g_b))
         lo, hi, r_lo = a, b, r_a
         d = min(max(s0, a), b)
         g = None
         for _ in range(40):
             _xe, gv, dg = event(xc, p, d)
             g, dg = float(gv), float(dg)
-            if side * g <= -floor:
+            if side * g <= 0.0:
                 break                    # crossed: the extremum is beyond, the crossing before d
             if dg == 0.0 or hi - lo <= 1e-14 * max(1.0, abs(b)):
                 break
@@ -344,7 +342,7 @@ class Simulator:
             else:
                 hi = d
             d = 0.5 * (lo + hi)
-        if g is None or side * g > -floor:
+        if g is None or side * g > 0.0:
             return None
         return d, g
 
