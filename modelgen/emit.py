@@ -126,7 +126,20 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
     for sname, sec in spec.sections.items():
         desc["sections"][sname] = {"guard": sec.guard, "phase": section_phase[sname], "state": sec.state,
                                    "clock_value": None if sec.clock_value is None else float(sp.N(sec.clock_value)),
-                                   "description": sec.description}
+                                   "description": sec.description,
+                                   # the coordinates it sets (not in its state): a crossing must have them
+                                   "fixed": sorted(sec.fixed)}
+    fric = sorted({s.name for c in spec.contacts.values() if c.friction is not None
+                   for s in sp.sympify(c.friction).free_symbols})
+    if fric:
+        # parameters of the friction coefficients: where one is finite, sections that fix the sliding
+        # velocity at a release give way to their sliding sibling (same guard, more state)
+        desc["friction_parameters"] = fric
+        for sname, sec in spec.sections.items():
+            sib = [o for o, so in spec.sections.items() if o != sname and so.guard == sec.guard
+                   and set(sec.state) < set(so.state) and set(so.fixed) < set(sec.fixed)]
+            if sib:
+                desc["sections"][sname]["sliding_section"] = sib[0]
     for fname, f in builder.functions.items():
         desc["functions"][fname] = {"c_name": f.name(), "inputs": f.name_in(), "outputs": f.name_out(),
                                     "doc": builder.docs[fname]}

@@ -101,3 +101,55 @@ def test_infinite_friction_disables_every_slip_mode(dsac):
     sec = Section(dsac, "release")
     r = poincare_map(dsac, sec, np.array([0.47, -2.42, 3.50]), p, leaps=20)
     assert r.ok and all("slip" not in e.guard and "slip" not in (e.next_phase or "") for e in r.trajectory.events)
+
+
+def test_simulate_names_each_stances_modes_and_the_friction_it_used(tmp_path):
+    """`climb simulate` with a finite mu_wall picks the release_sliding section itself, names each
+    stance's modes, and the largest |lambda_t / lambda_n| it reports is the cone's (slip at mu)."""
+    import json
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-m", "climb.cli", "simulate", "dsac", "--set", "I1=1e-3", "--set", "omega=10",
+                        "--set", "mu_wall=0.8", "--leaps", "30", "--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["section"] == "release_sliding" and d["leaps_completed"] == 30 and len(d["stances"]) == 30
+    for st in d["stances"][5:]:
+        assert st["modes"][-1] == "slip+" and "slip-" in st["modes"]
+        assert st["max_abs_lambda_t_over_lambda_n"] == pytest.approx(0.8, rel=1e-9)
+
+
+def test_a_section_that_fixes_the_sliding_velocity_refuses_a_sliding_release(dsac):
+    p = _params(dsac, 0.8)
+    from climb.planner.sim.model import ModelError
+    from climb.planner.sim.simulate import simulate_leaps
+    with pytest.raises(ModelError, match="section release fixes y_dot .* use --section release_sliding"):
+        simulate_leaps(dsac, "release", p, 5, start=[0.47, -2.4, 3.5])
+
+
+def test_continuation_in_mu_finds_the_smallest_friction_of_a_stable_climb(dsac):
+    """`climb continue dsac --param mu_wall`: the sliding gait at omega = 10 loses stability at a
+    Neimark-Sacker bifurcation near mu = 0.6516; checked by direct shooting on either side (the
+    largest multiplier modulus crosses 1 there, a complex pair)."""
+    import json
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-m", "climb.cli", "continue", "dsac", "--param", "mu_wall", "--range", "0.3:1",
+                        "--set", "mu_wall=0.8", "--set", "I1=1e-3", "--set", "omega=10", "--json"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    ns = [b for b in d["bifurcations"] if b["type"] == "neimark_sacker"]
+    assert len(ns) == 1
+    mu_ns = ns[0]["value"]
+    pts = d["branches"][0]["points"]
+    orbits = {}
+    for mu in (mu_ns + 1e-3, mu_ns - 3e-4):
+        near = min(pts, key=lambda q: abs(q["value"] - mu))
+        orbits[mu] = find_fixed_point(dsac, "release_sliding", _params(dsac, mu),
+                                      guesses=[np.array(near["section_point"])])
+        assert orbits[mu] is not None
+    above, below = orbits[mu_ns + 1e-3], orbits[mu_ns - 3e-4]
+    assert above.max_abs_multiplier < 1 < below.max_abs_multiplier
+    lead = max(above.multipliers, key=abs)
+    assert abs(lead.imag) > 0.1

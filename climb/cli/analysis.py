@@ -18,7 +18,7 @@ def cmd_continue(args):
     m, p, controls = model_with_settings(args.model, parse_settings(args.set), models=args.models)
     if controls and args.period % 2:
         raise CliError("alternating _L/_R controls need an even --period")
-    section = section_name(m, args.section)
+    section = section_name(m, args.section, p, varies=[args.param] + ([args.param2] if args.param2 else []))
     lo, hi = sorted(parse_interval(args.range, "--range"))
     interval2 = parse_interval(args.range2, "--range2") if args.range2 else None
     d = continuation_diagram(m, section, p, args.param, (lo, hi), period=args.period,
@@ -62,7 +62,7 @@ def cmd_sweep(args):
     m, p, controls = model_with_settings(args.model, parse_settings(args.set), models=args.models)
     if controls:
         raise CliError("sweep does not take per-leg _L/_R controls yet")
-    section = section_name(m, args.section)
+    section = section_name(m, args.section, p, varies=[args.param])
     interval = parse_interval(args.range, "--range", step=True)
     if args.discard >= args.leaps:
         raise CliError(f"--discard ({args.discard}) must be less than --leaps ({args.leaps})")

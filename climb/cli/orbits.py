@@ -11,7 +11,7 @@ def cmd_fixed_point(args):
     from climb.planner.sim.model import model_with_settings, parse_guesses, parse_settings, section_name
     from climb.planner.sim.shooting import orbit_to_dict
     m, p, controls = model_with_settings(args.model, parse_settings(args.set), models=args.models)
-    section = section_name(m, args.section)
+    section = section_name(m, args.section, p)
     if controls and args.period % 2:
         raise CliError("alternating _L/_R controls need an even --period")
     # every reported orbit is verified by an independent error-controlled integration
@@ -28,6 +28,9 @@ def cmd_fixed_point(args):
     for i, pt in enumerate(orbit.points):
         print(f"  point {i + 1}: " + ", ".join(f"{n}={v:.6g}" for n, v in zip(orbit.state_names, pt)))
     print("  multipliers: " + ", ".join(f"{mu.real:.5f}{mu.imag:+.5f}j" for mu in orbit.multipliers))
+    modes = d.get("contact_modes") or []
+    if any(mo != "stick" for mo in modes):
+        print(f"  stance modes: {' -> '.join(modes + ['release'])}")
     print(f"  climb per leap {orbit.climb_per_leap:.5g} m, flight {orbit.flight_time:.4g} s, "
           f"stance {orbit.stance_time:.4g} s per leap")
     if orbit.work:
@@ -57,7 +60,7 @@ def cmd_simulate(args):
     from climb.planner.sim.simulate import simulate_leaps
     m, p, controls = model_with_settings(args.model, parse_settings(args.set), models=args.models)
     guesses = parse_guesses(args.guess)
-    out, tr, section = simulate_leaps(m, section_name(m, args.section), p, args.leaps,
+    out, tr, section = simulate_leaps(m, section_name(m, args.section, p), p, args.leaps,
                                       start=guesses[0] if guesses else None, controls=controls,
                                       friction=args.friction, step=args.step, step_leap=args.step_leap,
                                       strict_entry=not args.thesis_contact, rtol=args.rtol, atol=args.atol)
@@ -77,6 +80,11 @@ def _print_simulation(m, args, out, section):
           + (f" ({out['message']})" if out["message"] else ""))
     for pt in out["section_points"][-5:]:
         print("  " + ", ".join(f"{n}={v:.6g}" for n, v in zip(section.state_names, pt)))
+    if out["stances"]:
+        last = out["stances"][-1]
+        ratio = last["max_abs_lambda_t_over_lambda_n"]
+        print(f"  last stance: {' -> '.join(last['modes'] + ['release'])}"
+              + (f", largest loaded |lambda_t/lambda_n| {ratio:.4g}" if ratio is not None else ""))
     acc = out["accuracy"]
     if "section_point_differences" in acc:
         worst = max(acc["section_point_differences"], default=0.0)

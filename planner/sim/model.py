@@ -335,8 +335,10 @@ def param_value(model: Model, p, name: str) -> float:
     raise ModelError(f"unknown parameter '{name}' for model {model.name} (valid: {', '.join(valid)})")
 
 
-def section_name(model: Model, name: str | None = None) -> str:
-    """`name` if the model has that Poincare section, else (name None) its first section."""
+def section_name(model: Model, name: str | None = None, p=None, varies=()) -> str:
+    """`name` if the model has that Poincare section, else (name None) its first section, or that
+    section's sliding sibling (model.json sliding_section: release -> release_sliding) where a
+    friction coefficient is finite in p or is varied (`varies`): a release may then slide."""
     secs = list(model.desc.get("section_order") or model.desc["sections"])
     if not secs:
         raise ModelError(f"model {model.name} has no Poincare section")
@@ -344,4 +346,9 @@ def section_name(model: Model, name: str | None = None) -> str:
         if name not in secs:
             raise ModelError(f"model {model.name} has no section '{name}' (valid: {', '.join(secs)})")
         return name
+    sliding = model.desc["sections"][secs[0]].get("sliding_section")
+    fric = model.desc.get("friction_parameters", ())
+    if sliding and (any(v in fric for v in varies) or
+                    (p is not None and any(math.isfinite(param_value(model, p, f)) for f in fric))):
+        return sliding
     return secs[0]

@@ -30,6 +30,21 @@ class Section:
     model: Model
     name: str
 
+    def check_fixed(self, x, p):
+        """Refuse a crossing the section cannot represent: its fixed coordinates (those not in its
+        state) must hold there, as `release` fixes y_dot = 0, which a release while sliding breaks."""
+        x = np.asarray(x, dtype=float).ravel()
+        back = np.asarray(self.to_state(self.from_state(x, p), p)).ravel()
+        names = self.model.desc["phases"][self.phase]["state"]
+        fixed = set(self.desc.get("fixed", ()))
+        bad = [(n, a) for n, a, b in zip(names, x, back) if n in fixed and abs(a - b) > 1e-9 * (1.0 + abs(a))]
+        if bad:
+            others = [s for s, d in self.model.desc["sections"].items()
+                      if d["guard"] == self.guard and s != self.name]
+            raise ModelError(f"section {self.name} fixes {', '.join(n for n, _a in bad)} but the run crosses it with "
+                             + ", ".join(f"{n} = {a:.3g}" for n, a in bad)
+                             + (f": use --section {others[0]}" if others else ""))
+
     def __post_init__(self):
         desc = self.model.desc["sections"].get(self.name)
         if desc is None:

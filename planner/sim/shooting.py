@@ -420,6 +420,17 @@ def orbit_summary(orbit: Orbit) -> dict:
             **generic_quantities(orbit)}
 
 
+def _contact_modes(model, orbit):
+    from .contact_modes import mode_label
+    out = []
+    for ph, _d in orbit.durations:
+        if model.desc["phases"][ph]["contacts"]:
+            lab = mode_label(model, ph)
+            if not out or out[-1] != lab:
+                out.append(lab)
+    return out
+
+
 def orbit_to_dict(model, orbit: Orbit, all_orbits=False) -> dict:
     """The JSON form of an orbit (climb fixed-point --json): with all_orbits, "all_orbits" holds
     the full form of every orbit found (this one first), else "other_orbits" their summaries."""
@@ -438,6 +449,8 @@ def orbit_to_dict(model, orbit: Orbit, all_orbits=False) -> dict:
         "flight_time": orbit.flight_time, "stance_time": orbit.stance_time,
         "work": orbit.work, "efficiency": orbit.efficiency, "energy_change": orbit.energy_change,
         "durations": [[ph, float(d)] for ph, d in orbit.durations],
+        # the contact modes of the period's stances in order (stick, slip+, slip-: issue 16)
+        "contact_modes": _contact_modes(model, orbit),
         "params": {n: float(v) for n, v in zip(model.param_names, orbit.params)},
         "groups": {n: float(v) for n, v in zip(model.group_names, model.groups(orbit.params))},
         **({"accuracy": orbit.accuracy} if orbit.accuracy is not None else {}),

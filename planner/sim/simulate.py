@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .accuracy import DEFAULT_ATOL, DEFAULT_RTOL, verify_simulation
+from .contact_modes import stance_modes
 from .model import Model, ModelError
 from .poincare import NoOrbit, Section, poincare_map
 from .shooting import default_guesses
@@ -35,6 +36,8 @@ def simulate_leaps(model: Model, section: str, p, leaps: int, start=None, contro
                        strict_entry=strict_entry, changes=changes)
     tr = res.trajectory
     crossings = [e for e in tr.events if e.guard in sec.members]
+    for e in crossings:
+        sec.check_fixed(e.x_plus, e.p)
     pts = [[float(v) for v in sec.from_state(e.x_plus, e.p).full().ravel()] for e in crossings]
     report = {"model": model.name, "section": sec.name, "state_names": sec.state_names,
               "start": [float(v) for v in s0], "leaps_requested": leaps, "leaps_completed": len(crossings),
@@ -42,6 +45,8 @@ def simulate_leaps(model: Model, section: str, p, leaps: int, start=None, contro
               "events": [{"t": float(e.t), "guard": e.guard, "phase": e.phase, "next": e.next_phase}
                          for e in tr.events],
               "section_points": pts, "t_end": float(tr.t_end),
+              # per leap: the contact modes of its stance and the largest loaded |lambda_t / lambda_n|
+              "stances": stance_modes(model, tr, sec),
               "trajectory": [{"phase": seg.phase, "state_names": model.phase_state(seg.phase),
                               "t": [float(v) for v in seg.t], "x": [[float(v) for v in row] for row in seg.x]}
                              for seg in tr.segments]}
