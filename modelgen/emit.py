@@ -258,7 +258,7 @@ def render_model(spec: Spec, clock: StageClock | None = None) -> dict:
         _functions_code(spec, builder, files)
     hdr = _TEMPLATES.get_template("model.h.j2").render(
         name=spec.name, NAME=spec.name.upper(), guard=f"{spec.name.upper()}_MODEL_H",
-        parameters=[{"name": p.name, "unit": p.unit, "description": p.description, "c_default": repr(p.default)}
+        parameters=[{"name": p.name, "unit": p.unit, "description": p.description, "c_default": repr(p.default) if math.isfinite(p.default) else "INFINITY"}
                     for p in spec.parameters],
         phases=[{"name": n, "state": ph.state} for n, ph in phases.items()])
     files[f"{spec.name}_model.h"] = hdr.encode()

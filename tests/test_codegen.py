@@ -168,7 +168,9 @@ def random_inputs(m, key, r):
             g = key.split("_", 1)[1]
             phase = m.desc["guards"][g]["phase"]
         state = m.desc["phases"][phase]["state"]
-        p = m.default_params() * r.uniform(0.8, 1.25, len(m.param_names))
+        d = m.default_params()
+        d[~np.isfinite(d)] = 1.0      # a friction coefficient's inf: the slip modes need a finite one
+        p = d * r.uniform(0.8, 1.25, len(m.param_names))
         scale = ev(m.functions[f"{phase}_state_scale"], p)
         x = r.uniform(-1, 1, len(state)) * (1 if f.name_in(0) == "xhat" else scale)
         for i, s in enumerate(state):
@@ -299,9 +301,9 @@ def test_model_header_layouts_match_model_json(name):
     assert re.search(rf"#define {N}_N_PARAMS {len(m.param_names)}\b", text)
     for i, pn in enumerate(m.param_names):
         assert re.search(rf"#define {N}_P_{pn} {i}\b", text), pn
-    defaults = re.findall(r"^\s+([-+0-9.eE]+),? /\* (\w+) \*/", text, re.M)
+    defaults = re.findall(r"^\s+([-+0-9.eE]+|INFINITY),? /\* (\w+) \*/", text, re.M)
     assert [d[1] for d in defaults] == m.param_names
-    assert np.array_equal([float(d[0]) for d in defaults], m.default_params())
+    assert np.array_equal([np.inf if d[0] == "INFINITY" else float(d[0]) for d in defaults], m.default_params())
     for ph, d in m.desc["phases"].items():
         assert re.search(rf"#define {N}_{ph.upper()}_NX {len(d['state'])}\b", text)
         for i, s in enumerate(d["state"]):

@@ -1459,7 +1459,7 @@ int dsac_rt_init(dsac_rt_state* st, int phase, const casadi_real* x, const casad
     st->n_events = 0;
     st->periods = 0;
     st->outcome = DSAC_COMPLETED;
-    if (phase < 0 || phase >= DSAC_N_PHASES || !all_finite(x, PHASES[phase].nx) || !all_finite(p, DSAC_NP)) {
+    if (phase < 0 || phase >= DSAC_N_PHASES || !all_finite(x, PHASES[phase].nx) || !params_valid(p, 1)) {
         st->phase = 0;
         st->outcome = DSAC_INVALID_INPUT;
         return st->outcome;

@@ -7,6 +7,8 @@
 #ifndef DSAC_MODEL_H
 #define DSAC_MODEL_H
 
+#include <math.h>   /* INFINITY: a friction coefficient's default, the no-slip pin */
+
 #define DSAC_N_PARAMS 12
 #define DSAC_P_m1 0 /* kg: leg mass */
 #define DSAC_P_m2 1 /* kg: body mass */
@@ -33,7 +35,7 @@ static const double dsac_default_params[DSAC_N_PARAMS] = {
     0.9807, /* g */
     15.0, /* omega */
     0.8, /* A */
-    inf /* mu_wall */
+    INFINITY /* mu_wall */
 };
 
 #define DSAC_FLIGHT_NX 7

@@ -1354,7 +1354,7 @@ int dsac_fourier_rt_init(dsac_fourier_rt_state* st, int phase, const casadi_real
     st->n_events = 0;
     st->periods = 0;
     st->outcome = DSAC_FOURIER_COMPLETED;
-    if (phase < 0 || phase >= DSAC_FOURIER_N_PHASES || !all_finite(x, PHASES[phase].nx) || !all_finite(p, DSAC_FOURIER_NP)) {
+    if (phase < 0 || phase >= DSAC_FOURIER_N_PHASES || !all_finite(x, PHASES[phase].nx) || !params_valid(p, 1)) {
         st->phase = 0;
         st->outcome = DSAC_FOURIER_INVALID_INPUT;
         return st->outcome;

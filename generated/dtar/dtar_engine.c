@@ -907,7 +907,7 @@ int dtar_rt_init(dtar_rt_state* st, int phase, const casadi_real* x, const casad
     st->n_events = 0;
     st->periods = 0;
     st->outcome = DTAR_COMPLETED;
-    if (phase < 0 || phase >= DTAR_N_PHASES || !all_finite(x, PHASES[phase].nx) || !all_finite(p, DTAR_NP)) {
+    if (phase < 0 || phase >= DTAR_N_PHASES || !all_finite(x, PHASES[phase].nx) || !params_valid(p, 1)) {
         st->phase = 0;
         st->outcome = DTAR_INVALID_INPUT;
         return st->outcome;

@@ -1340,7 +1340,7 @@ int parkourbot_rt_init(parkourbot_rt_state* st, int phase, const casadi_real* x,
     st->n_events = 0;
     st->periods = 0;
     st->outcome = PARKOURBOT_COMPLETED;
-    if (phase < 0 || phase >= PARKOURBOT_N_PHASES || !all_finite(x, PHASES[phase].nx) || !all_finite(p, PARKOURBOT_NP)) {
+    if (phase < 0 || phase >= PARKOURBOT_N_PHASES || !all_finite(x, PHASES[phase].nx) || !params_valid(p, 1)) {
         st->phase = 0;
         st->outcome = PARKOURBOT_INVALID_INPUT;
         return st->outcome;

@@ -1320,7 +1320,7 @@ int rimless_wheel_rt_init(rimless_wheel_rt_state* st, int phase, const casadi_re
     st->n_events = 0;
     st->periods = 0;
     st->outcome = RIMLESS_WHEEL_COMPLETED;
-    if (phase < 0 || phase >= RIMLESS_WHEEL_N_PHASES || !all_finite(x, PHASES[phase].nx) || !all_finite(p, RIMLESS_WHEEL_NP)) {
+    if (phase < 0 || phase >= RIMLESS_WHEEL_N_PHASES || !all_finite(x, PHASES[phase].nx) || !params_valid(p, 1)) {
         st->phase = 0;
         st->outcome = RIMLESS_WHEEL_INVALID_INPUT;
         return st->outcome;

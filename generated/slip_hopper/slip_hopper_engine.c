@@ -1335,7 +1335,7 @@ int slip_hopper_rt_init(slip_hopper_rt_state* st, int phase, const casadi_real* 
     st->n_events = 0;
     st->periods = 0;
     st->outcome = SLIP_HOPPER_COMPLETED;
-    if (phase < 0 || phase >= SLIP_HOPPER_N_PHASES || !all_finite(x, PHASES[phase].nx) || !all_finite(p, SLIP_HOPPER_NP)) {
+    if (phase < 0 || phase >= SLIP_HOPPER_N_PHASES || !all_finite(x, PHASES[phase].nx) || !params_valid(p, 1)) {
         st->phase = 0;
         st->outcome = SLIP_HOPPER_INVALID_INPUT;
         return st->outcome;

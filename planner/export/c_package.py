@@ -44,8 +44,11 @@ TOL = {"map": 1e-8, "time": 1e-8, "mono": 1e-6, "flow": 1e-7,
 
 
 def _c(v):
-    """A double literal that round-trips (NaN and inf never reach the golden file)."""
+    """A double literal that round-trips (NaN never reaches the golden file; +inf only as a
+    parameter whose range admits it, a friction coefficient: C99's INFINITY)."""
     v = float(v)
+    if v == math.inf:
+        return "INFINITY"
     if not math.isfinite(v):
         raise ValueError("non-finite golden value")
     r = repr(v)
