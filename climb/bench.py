@@ -239,6 +239,19 @@ def run_bench(repeats=20):
         out["two_process_speedup"], out["batch_vs_two_processes"] = _process_ceiling(
             eng, S, P, lambda: eng.batch_map("release", S, P, threads=2))
         out["map_speedup_vs_scipy"] = out["scipy_map_us"] / out["compiled_map_us"]
+        if "mu_wall" in m.param_names:
+            # issue 16: a map of the Coulomb-friction gait (mu_wall = 0.8: a sliding impact, the slip
+            # reversing, a sliding release) against the no-slip map, both compiled, in the same rounds
+            pf = m.with_params({**CASE, "mu_wall": 0.8})
+            secf = Section(m, "release_sliding")
+            att = poincare_map(m, secf, np.array([0.47, -2.4, 0.0, 3.5]), pf, leaps=100).s   # its attractor
+            of = find_fixed_point(m, "release_sliding", pf, guesses=[att])
+            sf = np.array(of.points[0])
+            tf, t0 = _interleaved([(lambda: eng.map("release_sliding", sf, pf), repeats * 10),
+                                   (lambda: eng.map("release", s, p), repeats * 10)])
+            out["friction_case"] = "dsac, I1=1e-3, omega=10, mu_wall=0.8, section release_sliding"
+            out["friction_map_us"], out["no_slip_map_us"] = tf * 1e6, t0 * 1e6
+            out["friction_map_ratio"] = tf / t0
     else:
         out["compiled_map_us"] = None
         out["batch_maps_per_s"] = None

@@ -7,7 +7,7 @@ import sys
 
 KEYS = ["map_us", "compiled_map_us", "scipy_map_us", "map_speedup_vs_scipy", "batch_maps_per_s",
         "batch_speedup_vs_one_core", "fixed_point_ms", "map_agreement", "two_process_speedup",
-        "batch_vs_two_processes"]
+        "batch_vs_two_processes", "friction_map_us", "friction_map_ratio"]
 
 
 def test_bench_json_reports_every_key_and_the_baseline_agrees():
