@@ -1511,8 +1511,8 @@ static int rt_enter(dsac_rt_state* st, dsac_workspace* ws, const dsac_options* o
             const guard_info* G = &GUARDS[fired];
             call1(ws, G->reset, ws->y, st->p, ws->ynew, NULL);
             for (i = 0; i < DSAC_NXA_MAX; i++) ws->y[i] = i < PHASES[G->next].nx ? ws->ynew[i] : 0;
-            st->last_guard = fired;
-            st->n_events++;
+            /* one physical event with the reset before it (an impact whose stick mode slides at
+             * once): not counted apart, so the stepper's work and event contracts hold */
             st->disarm = -1;
             st->phase = G->next;
             continue;

@@ -298,6 +298,11 @@ def monodromy(model, section: Section, tr: Trajectory, s0, p_start):
     x = np.array(section.to_state(s0, p_start)).ravel()
     t_prev = 0.0
     for ev in tr.events:
+        if ev.t == t_prev and model.fires_at_entry(ev.guard, ev.x_minus, ev.p):
+            # a mode switch at the phase's first instant: its time does not move with the state
+            J = np.array(model.f(f"reset_{ev.guard}_jac")(ev.x_minus, ev.p)) @ J
+            x = ev.x_plus
+            continue
         flow = phase_flow(model, ev.phase, "rk")
         nx = flow.nx
         xa = np.r_[x, 0.0] if flow.has_work else x
