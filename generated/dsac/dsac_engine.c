@@ -923,6 +923,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
             }
             r.guard = i;
             r.immediate = 1;
+            if (G->outcome >= 0) r.outcome = G->outcome;   /* a switch into an outcome (Painleve) */
             rhs(ws, ph, ws->y, ws->k[12]);
             return r;
         }
@@ -1507,6 +1508,11 @@ static int rt_enter(dsac_rt_state* st, dsac_workspace* ws, const dsac_options* o
                 fired = ph->guard_ids[i];
             }
         }
+        if (fired >= 0 && GUARDS[fired].outcome >= 0) {
+            st->last_guard = fired;
+            st->n_events++;
+            return st->outcome = GUARDS[fired].outcome;
+        }
         if (fired >= 0) {
             const guard_info* G = &GUARDS[fired];
             call1(ws, G->reset, ws->y, st->p, ws->ynew, NULL);
@@ -1544,7 +1550,7 @@ int dsac_rt_advance(dsac_rt_state* st, dsac_workspace* ws, casadi_real dt, int s
         while (left > 0) {
             const phase_info* ph = &PHASES[st->phase];
             casadi_real best = -1;
-            int which = -1;
+            int which = -1, prepared = 0;
             ws->n_steps++;
             rk_step(ws, ph, ws->y, left, ws->ynew, opt, 0);
             if (!all_finite(ws->ynew, ph->nxa)) {
@@ -1555,7 +1561,10 @@ int dsac_rt_advance(dsac_rt_state* st, dsac_workspace* ws, casadi_real dt, int s
                 const guard_info* G = &GUARDS[ph->guard_ids[i]];
                 if (!G->section_only && crossed(ws->g[i], ws->gnew[i], G->direction)) {
                     casadi_real th;
-                    if (which < 0) dense_prepare(ws, ph, ws->y, ws->ynew, left);
+                    /* once per step: guards on one surface (a family's copies with their enabling
+                     * conditions) cross together, and the dense output's stages cost right-hand sides */
+                    if (!prepared) dense_prepare(ws, ph, ws->y, ws->ynew, left);
+                    prepared = 1;
                     th = locate(ws, ph, ws->y, st->p, i, ws->g[i], ws->gnew[i], 1, 40);
                     if (!enabled_at(ws, ph, ws->y, st->p, i, th)) continue;
                     if (which < 0 || th < best) {

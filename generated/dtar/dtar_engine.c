@@ -964,7 +964,7 @@ int dtar_rt_advance(dtar_rt_state* st, dtar_workspace* ws, casadi_real dt, int s
         while (left > 0) {
             const phase_info* ph = &PHASES[st->phase];
             casadi_real best = -1;
-            int which = -1;
+            int which = -1, prepared = 0;
             ws->n_steps++;
             rk_step(ws, ph, ws->y, left, ws->ynew, opt, 0);
             if (!all_finite(ws->ynew, ph->nxa)) {
@@ -973,6 +973,7 @@ int dtar_rt_advance(dtar_rt_state* st, dtar_workspace* ws, casadi_real dt, int s
             }
             (void)best;
             (void)which;
+            (void)prepared;
             (void)resets;
             for (i = 0; i < ph->nxa; i++) {
                 ws->y[i] = ws->ynew[i];

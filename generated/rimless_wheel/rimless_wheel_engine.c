@@ -1385,7 +1385,7 @@ int rimless_wheel_rt_advance(rimless_wheel_rt_state* st, rimless_wheel_workspace
         while (left > 0) {
             const phase_info* ph = &PHASES[st->phase];
             casadi_real best = -1;
-            int which = -1;
+            int which = -1, prepared = 0;
             ws->n_steps++;
             rk_step(ws, ph, ws->y, left, ws->ynew, opt, 0);
             if (!all_finite(ws->ynew, ph->nxa)) {
@@ -1396,7 +1396,10 @@ int rimless_wheel_rt_advance(rimless_wheel_rt_state* st, rimless_wheel_workspace
                 const guard_info* G = &GUARDS[ph->guard_ids[i]];
                 if (!G->section_only && crossed(ws->g[i], ws->gnew[i], G->direction)) {
                     casadi_real th;
-                    if (which < 0) dense_prepare(ws, ph, ws->y, ws->ynew, left);
+                    /* once per step: guards on one surface (a family's copies with their enabling
+                     * conditions) cross together, and the dense output's stages cost right-hand sides */
+                    if (!prepared) dense_prepare(ws, ph, ws->y, ws->ynew, left);
+                    prepared = 1;
                     th = locate(ws, ph, ws->y, st->p, i, ws->g[i], ws->gnew[i], 1, 40);
                     if (which < 0 || th < best) {
                         best = th;
