@@ -128,21 +128,27 @@ def test_a_section_that_fixes_the_sliding_velocity_refuses_a_sliding_release(dsa
 
 
 def test_continuation_in_mu_finds_the_smallest_friction_of_a_stable_climb(dsac):
-    """`climb continue dsac --param mu_wall`: the sliding gait at omega = 10 loses stability at a
+    """`climb continue dsac --param mu_wall`: the gait at omega = 10, followed across the changes of
+    its contact modes, loses stability at a
     Neimark-Sacker bifurcation near mu = 0.6516; checked by direct shooting on either side (the
     largest multiplier modulus crosses 1 there, a complex pair)."""
     import json
     import subprocess
     import sys
-    r = subprocess.run([sys.executable, "-m", "climb.cli", "continue", "dsac", "--param", "mu_wall", "--range", "0.3:1",
-                        "--set", "mu_wall=0.8", "--set", "I1=1e-3", "--set", "omega=10", "--json"],
-                       capture_output=True, text=True)
+    # from mu = 1.5 (the nearer end to the default inf) down, across the two changes of the contact
+    # modes (the impact begins to slide at 1.2064, the slip reverses instead of sticking at 0.8290)
+    r = subprocess.run([sys.executable, "-m", "climb.cli", "continue", "dsac", "--param", "mu_wall", "--range", "0.3:1.5",
+                        "--set", "I1=1e-3", "--set", "omega=10", "--json"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     ns = [b for b in d["bifurcations"] if b["type"] == "neimark_sacker"]
-    assert len(ns) == 1
+    borders = sorted(b["value"] for b in d["bifurcations"] if b["type"] == "border_collision")
+    assert len(ns) == 1 and len(borders) == 2 and all("contact modes change" in b["detail"]
+                                                       for b in d["bifurcations"] if b["type"] == "border_collision")
     mu_ns = ns[0]["value"]
-    pts = d["branches"][0]["points"]
+    pts = [q for b in d["branches"] for q in b["points"]]
+    # every point of the three pieces is stable above the Neimark-Sacker value
+    assert all(q["stable"] for q in pts if q["value"] > mu_ns + 1e-3)
     orbits = {}
     for mu in (mu_ns + 1e-3, mu_ns - 3e-4):
         near = min(pts, key=lambda q: abs(q["value"] - mu))

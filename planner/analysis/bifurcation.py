@@ -168,6 +168,60 @@ def curve_to_dict(curve: Curve, crossings=None):
             "crossings": crossings or []}
 
 
+def _modes_free(model, seq):
+    """A shooting sequence without its contact modes: phases by the spec phase they belong to,
+    guards by their family, and the switches between the contact modes of one phase left out."""
+    def spec_phase(ph):
+        return model.desc["phases"][ph].get("mode_of") or ph
+    out = []
+    for phase, guard, leap in seq:
+        gd = model.desc["guards"][guard]
+        switch = gd.get("family") is None and gd["next"] is not None and gd["next"] != phase \
+            and spec_phase(gd["next"]) == spec_phase(phase)
+        if not switch:
+            out.append((spec_phase(phase), model.family(guard), leap))
+    return out
+
+
+def across_mode_changes(model, pb, p, param, lo, hi, branches, bifs, strict_entry, bar=None, limit=6):
+    """Follow a branch on through its border collisions where only the contact modes change (a slip
+    that begins to stick, a stick phase that appears: modelgen.friction): the orbit beyond the
+    border, found by shooting from the border's orbit, is continued on in the same direction with its
+    own mode sequence; the border stays a reported bifurcation (the map is non-smooth there)."""
+    todo = [(b, branches[0]) for b in bifs if b.type == "border_collision" and b.period == pb.period]
+    done = 0
+    while todo and done < limit:
+        bif, branch = todo.pop(0)
+        values = [q.value for q in branch.points]
+        if not values:
+            continue
+        sgn = 1.0 if bif.value >= max(values) - 1e-12 else -1.0 if bif.value <= min(values) + 1e-12 else 0.0
+        if sgn == 0.0:
+            continue
+        lam = bif.value + sgn * 1e-5 * max(1.0, abs(bif.value))
+        if not lo <= lam <= hi:
+            continue
+        guess = bif.point.orbit.points[0] if bif.point is not None and bif.point.orbit is not None else None
+        try:
+            pb2, z0, lam0 = model_problem(model, pb.section, model.with_params({param: lam}, base=p), param,
+                                          period=pb.period, guesses=None if guess is None else [guess],
+                                          strict_entry=strict_entry)
+        except (NoOrbit, ModelError):
+            continue
+        if pb2.sequence == pb.sequence or _modes_free(model, pb2.sequence) != _modes_free(model, pb.sequence):
+            continue                                   # not a change of contact modes only
+        new_branches, new_bifs = continue_branch(pb2, z0, lam0, lo, hi, direction=int(sgn), switch=False, progress=bar)
+        done += 1
+        bif.detail += f"; continued across it: the contact modes change ({', '.join(g for _p, g, _l in pb2.sequence)})"
+        branches.extend(new_branches)
+        for nb in new_bifs:
+            bifs.append(nb)
+            if nb.type == "border_collision" and nb.period == pb.period:
+                todo.append((nb, new_branches[0]))
+        pb = pb2
+    bifs.sort(key=lambda b: (b.period, b.value))
+
+
 def continuation_diagram(model, section: str, p, param: str, interval, period=1, guesses=None, controls=None,
                          strict_entry=True, switch=True, param2=None, interval2=None, at=(), log=None) -> dict:
     """`climb continue`: the period-`period` branch in `param` over `interval` (A, B) with its
@@ -179,7 +233,7 @@ def continuation_diagram(model, section: str, p, param: str, interval, period=1,
     lo, hi = sorted(interval)
     v0 = param_value(model, p, param)
     if not lo <= v0 <= hi:
-        v0 = lo if abs(v0 - lo) <= abs(v0 - hi) else hi
+        v0 = lo if v0 < lo else hi          # the nearer end (also for mu_wall = inf)
         p = model.with_params({param: v0}, base=p)
         if log:
             log(f"starting at {param} = {v0:g} (the range's nearer end)")
@@ -190,6 +244,7 @@ def continuation_diagram(model, section: str, p, param: str, interval, period=1,
                                  strict_entry=strict_entry)
     with Progress(0, f"continuing in {param}") as bar:
         branches, bifs = continue_branch(pb, z0, lam0, lo, hi, switch=switch and not param2, progress=bar)
+        across_mode_changes(model, pb, p, param, lo, hi, branches, bifs, strict_entry, bar)
     d = branches_to_dict(model.name, param, branches, bifs, state_names=pb.section.state_names)
     if param2:
         located = [b for b in bifs if b.type in ("period_doubling", "fold") and b.period == period]
