@@ -264,6 +264,32 @@ def test_slip_changes_the_gait_against_the_pin():
     assert np.mean(pin) < -5e-3 < 5e-3 < np.mean(slip)
 
 
+# -- parts other than the tip against the walls --------------------------------------------------------
+def test_gaps_of_the_other_drawn_points_match_the_event_driven_trajectory():
+    # the event-driven run's output points (every Runge-Kutta step, no flip needed: the walls are
+    # mirror images) against the time-stepper's per-step minimum at mu = inf
+    m = load_model("dsac")
+    p = m.with_params(SETTINGS)
+    _report, tr, _sec = simulate_leaps(m, "release", p, LEAPS)
+    names = m.desc["drawing"]["points"]
+    reference = {n: math.inf for n in names if n != "tip"}
+    for seg in tr.segments:
+        for x in seg.x:
+            pts = np.asarray(m.f("flight_drawing")(x, p)).ravel()
+            for i, n in enumerate(names):
+                if n != "tip":
+                    reference[n] = min(reference[n], D_WALL - abs(pts[2 * i]))
+    gaps = timestepped(STEPS[-3]).point_gaps
+    assert set(gaps) == set(reference)
+    for n in reference:
+        assert gaps[n] == pytest.approx(reference[n], abs=3e-4), n
+    # the thesis's gait swings the body's centre of mass 11.7 mm past a wall line, the hinge stays
+    # 13.7 mm inside; with mu = 0.8 the slipping gait drives the hinge 4.4 mm into a wall
+    assert gaps["body"] < -0.01 and gaps["hinge"] > 0.01
+    slipping = [timestepped(h, 0.8).point_gaps["hinge"] for h in STEPS[2:5]]
+    assert max(slipping) < -0.004 and np.ptp(slipping) < 2e-4
+
+
 # -- input errors ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("kwargs, text", [
     ({"h": 0.0}, "time step h must be positive"),

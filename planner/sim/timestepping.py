@@ -153,6 +153,9 @@ class TimeSteppingRun:
     ambiguous_steps: int = 0       # steps where two distinct cases were consistent
     max_ratio: float = 0.0         # largest |P_t| / P_n over the run
     max_cone_excess: float = 0.0   # largest |P_t| - mu P_n over the run (<= 0 holds the cone)
+    # smallest gap to a wall of each other drawn point (hinge, centres of mass) at the step midpoints:
+    # negative where a part other than the tip would touch a wall (the thesis assumes none does)
+    point_gaps: dict = field(default_factory=dict)
     trajectory: dict | None = None # with record=True: t, state, wall, P_n, P_t, mode per step
 
     @property
@@ -180,7 +183,7 @@ class TimeSteppingRun:
                 "message": self.message, "t_end": self.t_end, "steps": self.steps,
                 "contact_steps": self.contact_steps, "slip_steps": self.slip_steps,
                 "ambiguous_steps": self.ambiguous_steps, "max_ratio": self.max_ratio,
-                "max_cone_excess": self.max_cone_excess, "releases": rel}
+                "max_cone_excess": self.max_cone_excess, "point_gaps": self.point_gaps, "releases": rel}
 
 
 class ContactGeometry:
@@ -205,14 +208,15 @@ class ContactGeometry:
         self.normals = [1.0 if w["solid"] == "left" else -1.0 for w in self.walls]
         stance_normals = [c["normal"] for ph in model.desc["phases"].values() for c in ph["contacts"]]
         self.stance_wall = self.normals.index(float(stance_normals[0][0])) if stance_normals else 0
-        self.step = self._step_function(model, drawing["points"].index("tip"))
+        self.point_names = list(drawing["points"])
+        self.step = self._step_function(model, self.point_names.index("tip"))
         self.chunk = self.step.mapaccum("timestep_chunk", self.CHUNK)
         self.flip_matrix, self.flip_offset = self._mirror_flip(model)
 
     def _step_function(self, model, tip_index):
         """(x_k, p, h, mu, mu_inf, keep_contact) -> (x_{k+1}, info): one Moreau-Jean step;
         info = [active, wall, P_n, P_t, mode, n_solutions, two_walls, signed P_n of stick, slip+,
-        slip-] of the wall nearest the tip at the midpoint."""
+        slip-] of the wall nearest the tip at the midpoint, then each other drawn point's gap."""
         nq, ci = self.nq, self.clock_index
         nx = len(self.state_names)
         x = ca.SX.sym("x", nx)
@@ -247,7 +251,10 @@ class ContactGeometry:
         mode, nsol = ca.if_else(active, mode, 0.0), ca.if_else(active, nsol, 1.0)
         v_new = v_free + B @ ca.vertcat(pn, pt)
         x_new = ca.vertcat(xm[:nq] + h / 2 * v_new, v_new, x[ci] + h * rate)
-        info = ca.vertcat(active, wall, pn, pt, mode, nsol, two_walls, *signed)
+        points = model.f("flight_drawing")(xm, p)
+        other = [ca.mmin(ca.vertcat(*[n * (points[2 * i] - wall_x[w]) for w, n in enumerate(self.normals)]))
+                 for i in range(len(self.point_names)) if i != tip_index]
+        info = ca.vertcat(active, wall, pn, pt, mode, nsol, two_walls, *signed, *other)
         return ca.Function("timestep", [x, p, h, mu, mu_inf, keep], [x_new, info])
 
     def _mirror_flip(self, model):
@@ -407,6 +414,7 @@ def simulate_timestepping(model, params=None, h=1e-4, leaps=30, start=None, mu_w
             traj["P_n"].extend(info[keep, 2])
             traj["P_t"].extend(info[keep, 3])
             traj["mode"].extend(MODES[int(c)] if c >= 0 else "none" for c in info[keep, 4])
+        used = len(info)
         for j, row in enumerate(info.tolist()):
             active, aw, pn, pt, mode_code, nsol, two_walls = row[:7]
             x_prev, x, t_prev = x, xs[j], t
@@ -421,7 +429,7 @@ def simulate_timestepping(model, params=None, h=1e-4, leaps=30, start=None, mu_w
             elif not np.all(np.isfinite(x)):
                 run.outcome, run.message = "integration_failed", f"non-finite state at t = {t:.6g} s"
             if run.outcome != "completed":
-                x, t, k, done = x_prev, t_prev, k - 1, True
+                x, t, k, done, used = x_prev, t_prev, k - 1, True, j
                 break
             run.ambiguous_steps += nsol > 1
             if pn > 0.0:
@@ -434,7 +442,7 @@ def simulate_timestepping(model, params=None, h=1e-4, leaps=30, start=None, mu_w
                 if not in_stance and aw == stance.wall:
                     run.outcome = "fell_back_to_takeoff_wall"
                     run.message = f"the tip comes back to the take-off wall at t = {t:.6g} s"
-                    done = True
+                    done, used = True, j + 1
                     break
                 if not in_stance:       # impact on the other wall: a new stance
                     stance, in_stance = _Stance(aw, t_prev), True
@@ -454,18 +462,21 @@ def simulate_timestepping(model, params=None, h=1e-4, leaps=30, start=None, mu_w
                             stance.t_impact, [tuple(mm) for mm in stance.modes], stance.slip, stance.ratio,
                             stance.recontacts, stance.step_release[0], stance.step_release[1]))
                         if len(run.releases) >= leaps:
-                            done = True
+                            done, used = True, j + 1
                             break
                     y_prev, first = float(x_r[1]), False
             if in_stance and t - stance.t_impact > max_phase:
                 run.outcome = "never_released"
                 run.message = f"the stance from t = {stance.t_impact:.6g} s never ends"
-                done = True
+                done, used = True, j + 1
                 break
             if not in_stance and t - t_last_contact > max_phase:
                 run.outcome, run.message = "never_reached_wall", f"no wall reached after t = {t_last_contact:.6g} s"
-                done = True
+                done, used = True, j + 1
                 break
+        if used:
+            for name, g in zip((n for n in geo.point_names if n != "tip"), info[:used, 10:].min(axis=0)):
+                run.point_gaps[name] = min(run.point_gaps.get(name, math.inf), float(g))
     run.t_end, run.steps = t, k
     if record:
         n = k + 1
