@@ -27,9 +27,10 @@ impulse would pull). Where two distinct cases are consistent (Painleve-type non-
 `reading` decides: "keep_contact" (stick, then slip, then free) or "leave" (free first); the run
 counts such steps.
 
-A leap is the motion from one wall to the other; its release is the end of the last step of the
-stance with P_n > 0 (the instant the normal impulse drops to zero), recorded before the tip's gap
-turns positive. Release states are also given in the event-driven frame, where every stance is on
+A leap is the motion from one wall to the other. A stance lasts from its first to its last step
+with P_n > 0; its release is where the normal impulse, interpolated linearly between that last
+step's midpoint and the next one's (the signed impulse the last case would need there), drops to
+zero, with the state interpolated there; it is recorded once the tip's gap turns positive. Release states are also given in the event-driven frame, where every stance is on
 the spec's stance wall: the mirror flip is read off the emitted impact reset (its position part).
 Every number is O(h) accurate: impacts and releases fall inside a step.
 """
@@ -121,7 +122,7 @@ def solve_contact(u_free, W, mu, reading="keep_contact"):
 
 @dataclass
 class Release:
-    """The end of one stance: the instant after its last step with a positive normal impulse."""
+    """The end of one stance: where its normal impulse drops to zero (docs/timestepping.md)."""
     t: float
     wall: int                      # index in model.json's drawing walls
     state: np.ndarray              # physical state (coordinates, velocities, clock)
