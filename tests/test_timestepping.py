@@ -293,7 +293,8 @@ def test_gaps_of_the_other_drawn_points_match_the_event_driven_trajectory():
 # -- input errors ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("kwargs, text", [
     ({"h": 0.0}, "time step h must be positive"),
-    ({"h": 1e-4, "mu_wall": -1.0}, "mu_wall must be >= 0"),
+    ({"h": 1e-4, "mu_wall": -1.0}, "mu_wall must be a number >= 0"),
+    ({"h": 1e-4, "mu_wall": "lots"}, "mu_wall must be a number >= 0"),
     ({"h": 1e-4, "reading": "guess"}, "unknown contact reading"),
     ({"h": 1e-4, "leaps": 0}, "leaps must be a positive integer"),
 ])

@@ -301,21 +301,28 @@ def _geometry(model: Model) -> ContactGeometry:
 
 def _resolve(model, params, mu_wall):
     """(Model, parameter vector, mu): params is a settings dict (mu_wall may be one of its keys,
-    whether the model has that parameter or not) or a parameter vector."""
+    inf included, whether the model has that parameter or not) or a parameter vector; an explicit
+    mu_wall wins. Where the model has mu_wall, the vector carries the value used."""
     m = load_model(model) if isinstance(model, str) else model
-    settings = dict(params) if isinstance(params, dict) else None
-    mu = mu_wall
-    if settings is not None:
-        if "mu_wall" in settings and "mu_wall" not in m.param_names:
-            mu = float(settings.pop("mu_wall"))
+    has_mu = "mu_wall" in m.param_names
+    if isinstance(params, dict):
+        settings = dict(params)
+        given = settings.pop("mu_wall", None)
         p = m.with_params(settings)
     else:
-        p = m.default_params() if params is None else np.asarray(params, dtype=float)
-    if mu is None and "mu_wall" in m.param_names:
-        mu = float(p[m.param_index("mu_wall")])
-    mu = math.inf if mu is None else float(mu)
+        given = None
+        p = m.default_params() if params is None else np.asarray(params, dtype=float).copy()
+    mu = mu_wall if mu_wall is not None else given
+    if mu is None:
+        mu = float(p[m.param_index("mu_wall")]) if has_mu else math.inf
+    try:
+        mu = float(mu)
+    except (TypeError, ValueError):
+        raise ModelError(f"mu_wall must be a number >= 0 (inf: no slip), got {mu!r}") from None
     if not mu >= 0:
-        raise ModelError(f"mu_wall must be >= 0 (inf: no slip), got {mu}")
+        raise ModelError(f"mu_wall must be a number >= 0 (inf: no slip), got {mu}")
+    if has_mu:
+        p[m.param_index("mu_wall")] = mu
     return m, p, mu
 
 
