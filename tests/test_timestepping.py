@@ -307,3 +307,60 @@ def test_bad_input_is_one_line_model_error(kwargs, text):
 def test_a_model_without_two_walls_is_refused():
     with pytest.raises(ModelError, match="two drawn walls"):
         simulate_timestepping("slip_hopper", {}, h=1e-3, leaps=1, start=[0.0])
+
+
+# -- finite mu_wall against the event-driven friction model (issue 16 item 7) -------------------------
+FRICTION_STEPS = [2.5e-4, 1.25e-4, 6.25e-5, 3.125e-5]
+
+
+@lru_cache(maxsize=None)
+def event_driven_friction(mu):
+    """`climb simulate dsac --set mu_wall=MU` on the release_sliding section: start (physical state),
+    section points (theta, theta_dot, y_dot, tau), climb per leap and each stance's modes."""
+    m = load_model("dsac")
+    p = m.with_params(dict(SETTINGS, mu_wall=mu))
+    report, tr, sec = simulate_leaps(m, "release_sliding", p, LEAPS)
+    assert report["outcome"] == "completed" and report["leaps_completed"] == LEAPS
+    releases = [e for e in tr.events if e.guard in sec.members]
+    y = np.array([float(e.x_plus[1]) for e in releases])
+    x0 = np.asarray(m.f("section_release_sliding_to_state")(np.array(report["start"]), p)).ravel()
+    return x0, np.array(report["section_points"]), np.diff(np.r_[0.0, y]), [s["modes"] for s in report["stances"]]
+
+
+def stance_mode_sequence(release, h, shortest=2):
+    """A time-stepped stance's case sequence without the runs of at most `shortest` steps (a slip
+    reversal passes v_t = 0 within a step or two: one 'stick' step there is the discretization)."""
+    out = []
+    for mode, steps in release.modes:
+        if steps > shortest and (not out or out[-1] != mode):
+            out.append(mode)
+    return out
+
+
+@pytest.mark.parametrize("mu", [0.8, 1.5])
+def test_finite_friction_time_stepping_agrees_with_the_event_driven_model_at_first_order(mu):
+    x0, sections, climb, modes = event_driven_friction(mu)
+    errs = []
+    for h in FRICTION_STEPS:
+        run = timestepped_from(tuple(x0), h, mu)
+        assert run.outcome == "completed" and len(run.releases) == LEAPS and run.ambiguous_steps == 0
+        st = run.release_states        # (x, y, theta, x_dot, y_dot, theta_dot, tau)
+        errs.append([rms(run.climb_per_leap - climb), rms(st[:, 2] - sections[:, 0]),
+                     rms(st[:, 5] - sections[:, 1]), rms(st[:, 4] - sections[:, 2]),
+                     rms(_wrap(st[:, 6] - sections[:, 3]))])
+        # the contact modes of every stance: slip-, stick, slip+ as the event-driven run names them
+        assert [stance_mode_sequence(r, h) for r in run.releases] == modes
+    errs = np.array(errs)
+    ratios = errs[:-1] / errs[1:]
+    # halving h halves every difference (first order), the climb's and the release angle's most cleanly
+    assert np.all((ratios[:, :2] > 1.6) & (ratios[:, :2] < 2.6)), ratios
+    assert np.all((ratios > 1.2) & (ratios < 3.0)), ratios
+    # at h = 3.125e-5 s: climb per leap to 40 um rms (climbs of 5-60 mm), release angle to 1 mrad,
+    # the tip's sliding speed at release to 3 mm/s
+    assert errs[-1, 0] < 4e-5 and errs[-1, 1] < 1e-3 and errs[-1, 3] < 3e-3, errs[-1]
+
+
+@lru_cache(maxsize=None)
+def timestepped_from(x0, h, mu, reading="keep_contact"):
+    return simulate_timestepping("dsac", dict(SETTINGS, mu_wall=mu), h=h, leaps=LEAPS, start=np.asarray(x0),
+                                 reading=reading)
