@@ -28,9 +28,19 @@ import copy
 
 import sympy as sp
 
-from .spec import Guard, Phase, Reset, SpecError
+from .spec import Group, Guard, Parameter, Phase, Reset, SpecError, parse_range
 
 SIDES = {1: "pos", -1: "neg"}
+# Painleve's readings (parameter `painleve`): what a sticking contact does where rigid Coulomb
+# contact has two consistent continuations (docs/friction.md)
+PAINLEVE = "painleve"
+READINGS = {0: "stop: the run ends with painleve_paradox where the sticking force reaches the cone and "
+               "sliding has a non-positive normal compliance",
+            1: "keep contact: stick until the force reaches the cone, then leave the wall (flight is the only "
+               "consistent continuation there)",
+            2: "leave: leave the wall as soon as flight is consistent (the free normal acceleration points away)"}
+READINGS_TEXT = ("Painleve reading of a frictional contact: 0 stop with painleve_paradox, 1 keep contact until the "
+                 "cone then leave, 2 leave as soon as flight is consistent (finite mu_wall only)")
 # at_entry of the slip-stop guards: a slip entered from stick starts at v_t = 0 (to rounding), so
 # they arm only once v_t has left zero on the sliding side
 LEAVE_FIRST = "leave_first"
@@ -72,17 +82,48 @@ def frictional_contact(spec, phase):
     return names[0] if names else None
 
 
+def release_guard(spec, phase, c):
+    """The spec's release of contact c from phase: to a phase without c, identity reset (or None)."""
+    for gd in spec.guards.values():
+        if gd.phase == phase and gd.outcome is None and c not in spec.phases[gd.next].contacts and \
+                spec.resets[gd.reset].kind == "identity":
+            return gd
+    return None
+
+
+def free_normal_acceleration(k, inv_mu):
+    """The contact point's normal acceleration without contact force (> 0: away from the wall), from the
+    sticking forces: 0 = a_free_n - (G_nn lambda_n + G_nt lambda_t), G = A M^-1 A^T, with G_nn and
+    mu G_nt read off the two slip compliances W_s = G_nn - s mu G_nt (finite mu only)."""
+    g_nn = (k["W_pos"] + k["W_neg"]) / 2
+    mu_g_nt = (k["W_neg"] - k["W_pos"]) / 2
+    return g_nn * k["lambda_n"] + mu_g_nt * k["lambda_t"] * inv_mu
+
+
+def painleve_parameter(spec, contact_name):
+    """The reading parameter a spec with friction gets (READINGS; appended to its parameters)."""
+    if not any(pp.name == PAINLEVE for pp in spec.parameters):
+        mu_param = next((pp for pp in spec.parameters if pp.name == str(spec.contacts[contact_name].friction)), None)
+        spec.parameters.append(Parameter(PAINLEVE, "1", mu_param.dim if mu_param else (), 0.0, READINGS_TEXT, "",
+                                     parse_range("[0, 2]")))
+        if spec.groups:     # a pure number is its own nondimensional group
+            spec.groups.append(Group(PAINLEVE, S(PAINLEVE), PAINLEVE, "Painleve reading of the frictional contact"))
+    return S(PAINLEVE)
+
+
 def expand_friction(spec):
     """The spec with the derived slip modes and transitions of its frictional contacts."""
     stick_phases = {ph: c for ph in spec.phases if (c := frictional_contact(spec, ph))}
     if not stick_phases:
         return spec
+    reading = painleve_parameter(spec, next(iter(stick_phases.values())))
     spec.resets.setdefault("identity", Reset("identity", "identity"))
     new_phases, new_guards, new_resets = {}, {}, {}
     for ph, c in stick_phases.items():
         mu = spec.contacts[c].friction
         k = contact_symbols(c)
         inv_mu = 1 / mu
+        release = release_guard(spec, ph, c)
         for s in (1, -1):
             name = slip_phase_name(ph, s)
             new = copy.copy(spec.phases[ph])
@@ -95,9 +136,26 @@ def expand_friction(spec):
                 f"{name}_begins", ph, s * k["lambda_t"] * inv_mu + k["lambda_n"], 1, name, "identity", None,
                 f"the sticking force of {c} reaches the friction cone's edge: slip along {'+' if s > 0 else '-'}t",
                 "fire", [inv_mu, k["W_" + SIDES[s]]])
+            # where that compliance is not positive the reading decides (module doc, READINGS)
             new_guards[f"{name}_painleve"] = Guard(
                 f"{name}_painleve", ph, s * k["lambda_t"] * inv_mu + k["lambda_n"], 1, None, None, "painleve_paradox",
-                OUTCOMES["painleve_paradox"], "fire", [inv_mu, -k["W_" + SIDES[s]]])
+                OUTCOMES["painleve_paradox"], "fire", [inv_mu, -k["W_" + SIDES[s]], 0.5 - reading])
+            if release is not None:
+                new_guards[f"{name}_painleve_leaves"] = Guard(
+                    f"{name}_painleve_leaves", ph, s * k["lambda_t"] * inv_mu + k["lambda_n"], 1, release.next,
+                    release.reset, None, f"the sticking force of {c} reaches the friction cone's edge where sliding "
+                    "has a non-positive normal compliance: the tip leaves the wall (Painleve reading 1 or 2; flight is "
+                    "the only consistent continuation there)", "fire", [inv_mu, -k["W_" + SIDES[s]], reading - 0.5],
+                    release.family or release.name)
+        if release is not None:
+            # reading 2: leave as soon as flight is consistent, i.e. the normal acceleration the tip would
+            # have without contact force points away from the wall (possible while sticking only above
+            # the Painleve bound mu |W_nt| > W_nn)
+            new_guards[f"{ph}_painleve_flight_consistent"] = Guard(
+                f"{ph}_painleve_flight_consistent", ph, free_normal_acceleration(k, inv_mu), 1, release.next, release.reset,
+                None, f"flight of {c} becomes consistent while it sticks (its free normal acceleration points away "
+                "from the wall): the tip leaves (Painleve reading 2)", "fire", [inv_mu, reading - 1.5],
+                release.family or release.name)
         for s in (1, -1):
             name = slip_phase_name(ph, s)
             # the spec's guards of the stick phase act in the slip modes as well (release, sections)

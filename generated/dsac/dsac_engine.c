@@ -261,23 +261,23 @@ static const phase_info PHASES[DSAC_N_PHASES] = {
       FULL_ONLY(dsac_e_flight_mass), dsac_e_flight_pre, FULL_ONLY(dsac_e_flight_rates),
       { 0, 1, 2, 3, 4 },
       dsac_e_flight_enabled },
-    { 7, 8, 6, 1, 6, 2, 2, 3,
+    { 7, 8, 9, 1, 6, 2, 2, 3,
       dsac_e_stance_f, dsac_e_stance_fg, FULL_ONLY(dsac_e_stance_jac), dsac_e_stance_guards,
       FULL_ONLY(dsac_e_stance_times), FULL_ONLY(dsac_e_stance_contact),
       FULL_ONLY(dsac_e_stance_mass), dsac_e_stance_pre, FULL_ONLY(dsac_e_stance_rates),
-      { 5, 8, 11, 12, 16, 17 },
+      { 5, 8, 11, 12, 13, 14, 18, 19, 20 },
       dsac_e_stance_enabled },
     { 7, 8, 5, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_pos_f, dsac_e_stance_slip_pos_fg, FULL_ONLY(dsac_e_stance_slip_pos_jac), dsac_e_stance_slip_pos_guards,
       FULL_ONLY(dsac_e_stance_slip_pos_times), FULL_ONLY(dsac_e_stance_slip_pos_contact),
       FULL_ONLY(dsac_e_stance_slip_pos_mass), dsac_e_stance_slip_pos_pre, FULL_ONLY(dsac_e_stance_slip_pos_rates),
-      { 7, 10, 18, 19, 20 },
+      { 7, 10, 21, 22, 23 },
       dsac_e_stance_slip_pos_enabled },
     { 7, 8, 5, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_neg_f, dsac_e_stance_slip_neg_fg, FULL_ONLY(dsac_e_stance_slip_neg_jac), dsac_e_stance_slip_neg_guards,
       FULL_ONLY(dsac_e_stance_slip_neg_times), FULL_ONLY(dsac_e_stance_slip_neg_contact),
       FULL_ONLY(dsac_e_stance_slip_neg_mass), dsac_e_stance_slip_neg_pre, FULL_ONLY(dsac_e_stance_slip_neg_rates),
-      { 6, 9, 13, 14, 15 },
+      { 6, 9, 15, 16, 17 },
       dsac_e_stance_slip_neg_enabled }
 };
 
@@ -316,26 +316,32 @@ static const guard_info GUARDS[DSAC_N_GUARDS] = {
       FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 8 },  /* release_stance_slip_neg */
     { 2, 1, 1, 0, -1, 5, 0,
       FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 8 },  /* release_stance_slip_pos */
-    { 1, 2, 1, 3, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 11 },  /* stance_slip_neg_begins */
-    { 1, 3, 1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 12 },  /* stance_slip_neg_painleve */
+    { 1, 2, 1, 0, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_painleve_flight_consistent_jac), dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 8 },  /* stance_painleve_flight_consistent */
+    { 1, 3, 1, 3, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 12 },  /* stance_slip_neg_begins */
+    { 1, 4, 1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 13 },  /* stance_slip_neg_painleve */
+    { 1, 5, 1, 0, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_leaves_jac), dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 8 },  /* stance_slip_neg_painleve_leaves */
     { 3, 2, 1, 2, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 13 },  /* stance_slip_neg_reverses */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 15 },  /* stance_slip_neg_reverses */
     { 3, 3, 1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 14 },  /* stance_slip_neg_sticks */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 16 },  /* stance_slip_neg_sticks */
     { 3, 4, 1, -1, 7, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 15 },  /* stance_slip_neg_stops_inconsistently */
-    { 1, 4, 1, 2, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 16 },  /* stance_slip_pos_begins */
-    { 1, 5, 1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 17 },  /* stance_slip_pos_painleve */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 17 },  /* stance_slip_neg_stops_inconsistently */
+    { 1, 6, 1, 2, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 18 },  /* stance_slip_pos_begins */
+    { 1, 7, 1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 19 },  /* stance_slip_pos_painleve */
+    { 1, 8, 1, 0, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_leaves_jac), dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 8 },  /* stance_slip_pos_painleve_leaves */
     { 2, 2, -1, 3, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 18 },  /* stance_slip_pos_reverses */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 21 },  /* stance_slip_pos_reverses */
     { 2, 3, -1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 19 },  /* stance_slip_pos_sticks */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 22 },  /* stance_slip_pos_sticks */
     { 2, 4, -1, -1, 7, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 20 }  /* stance_slip_pos_stops_inconsistently */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 23 }  /* stance_slip_pos_stops_inconsistently */
 };
 
 #ifndef DSAC_RT_ONLY
@@ -381,7 +387,8 @@ const char* const dsac_param_names[DSAC_NP] = {
     "g",
     "omega",
     "A",
-    "mu_wall"
+    "mu_wall",
+    "painleve"
 };
 const casadi_real dsac_param_defaults[DSAC_NP] = {
     0.3,
@@ -395,7 +402,8 @@ const casadi_real dsac_param_defaults[DSAC_NP] = {
     0.9807,
     15.0,
     0.8,
-    INFINITY
+    INFINITY,
+    0.0
 };
 const char* const dsac_phase_names[DSAC_N_PHASES] = {
     "flight",
@@ -416,13 +424,16 @@ const char* const dsac_guard_names[DSAC_N_GUARDS] = {
     "release",
     "release_stance_slip_neg",
     "release_stance_slip_pos",
+    "stance_painleve_flight_consistent",
     "stance_slip_neg_begins",
     "stance_slip_neg_painleve",
+    "stance_slip_neg_painleve_leaves",
     "stance_slip_neg_reverses",
     "stance_slip_neg_sticks",
     "stance_slip_neg_stops_inconsistently",
     "stance_slip_pos_begins",
     "stance_slip_pos_painleve",
+    "stance_slip_pos_painleve_leaves",
     "stance_slip_pos_reverses",
     "stance_slip_pos_sticks",
     "stance_slip_pos_stops_inconsistently"
@@ -500,7 +511,7 @@ static int all_finite(const casadi_real* v, int n) {
 
 /* parameter rows: finite, or +inf where the spec's range admits it (a friction coefficient) */
 static int params_valid(const casadi_real* P, long n_rows) {
-    static const int inf_ok[DSAC_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1 };
+    static const int inf_ok[DSAC_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0 };
     long r;
     int i;
     for (r = 0; r < n_rows; r++)

@@ -53,6 +53,11 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f100 CASADI_PREFIX(f100)
+#define casadi_f101 CASADI_PREFIX(f101)
+#define casadi_f102 CASADI_PREFIX(f102)
+#define casadi_f103 CASADI_PREFIX(f103)
+#define casadi_f104 CASADI_PREFIX(f104)
 #define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
@@ -146,6 +151,10 @@ extern "C" {
 #define casadi_f93 CASADI_PREFIX(f93)
 #define casadi_f94 CASADI_PREFIX(f94)
 #define casadi_f95 CASADI_PREFIX(f95)
+#define casadi_f96 CASADI_PREFIX(f96)
+#define casadi_f97 CASADI_PREFIX(f97)
+#define casadi_f98 CASADI_PREFIX(f98)
+#define casadi_f99 CASADI_PREFIX(f99)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -198,20 +207,20 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #endif
 }
 
-static const casadi_int casadi_s0[3] = {12, 1, 1};
+static const casadi_int casadi_s0[3] = {13, 1, 1};
 static const casadi_int casadi_s1[3] = {23, 1, 1};
 static const casadi_int casadi_s2[3] = {8, 1, 1};
-static const casadi_int casadi_s3[3] = {35, 1, 1};
+static const casadi_int casadi_s3[3] = {36, 1, 1};
 static const casadi_int casadi_s4[3] = {7, 1, 1};
 static const casadi_int casadi_s5[3] = {7, 7, 1};
 static const casadi_int casadi_s6[3] = {3, 3, 1};
 static const casadi_int casadi_s7[3] = {5, 1, 1};
 static const casadi_int casadi_s8[3] = {2, 1, 1};
-static const casadi_int casadi_s9[3] = {21, 1, 1};
-static const casadi_int casadi_s10[3] = {33, 1, 1};
-static const casadi_int casadi_s11[3] = {6, 1, 1};
+static const casadi_int casadi_s9[3] = {22, 1, 1};
+static const casadi_int casadi_s10[3] = {35, 1, 1};
+static const casadi_int casadi_s11[3] = {9, 1, 1};
 static const casadi_int casadi_s12[3] = {24, 1, 1};
-static const casadi_int casadi_s13[3] = {36, 1, 1};
+static const casadi_int casadi_s13[3] = {37, 1, 1};
 static const casadi_int casadi_s14[3] = {1, 7, 1};
 static const casadi_int casadi_s15[3] = {3, 1, 1};
 static const casadi_int casadi_s16[3] = {7, 3, 1};
@@ -222,7 +231,7 @@ static const casadi_int casadi_s20[3] = {4, 7, 1};
 static const casadi_int casadi_s21[3] = {7, 2, 1};
 static const casadi_int casadi_s22[3] = {2, 7, 1};
 
-/* dsac_e_flight_pre:(p[12])->(c[23]) */
+/* dsac_e_flight_pre:(p[13])->(c[23]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -412,7 +421,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_pre_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_flight_f:(x[8],pc[35])->(xdot[8]) */
+/* dsac_e_flight_f:(x[8],pc[36])->(xdot[8]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -426,11 +435,11 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][12];
+  a01=arg[1][13];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][13];
+  a05=arg[1][14];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -443,13 +452,13 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][14];
+  a11=arg[1][15];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][15];
+  a12=arg[1][16];
   a13=(a04*a12);
-  a14=arg[1][17];
-  a15=arg[1][18];
+  a14=arg[1][18];
+  a15=arg[1][19];
   a15=(a15*a09);
   a14=(a14+a15);
   a14=(a12*a14);
@@ -468,31 +477,31 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a04*a19);
   a18=(a18-a20);
   a13=(a13/a18);
-  a20=arg[1][19];
+  a20=arg[1][20];
   a20=(a20*a02);
-  a21=arg[1][20];
+  a21=arg[1][21];
   a21=(a21*a08);
   a20=(a20-a21);
-  a22=arg[1][21];
+  a22=arg[1][22];
   a22=(a22*a16);
   a20=(a20-a22);
-  a23=arg[1][22];
+  a23=arg[1][23];
   a23=(a23*a02);
   a20=(a20+a23);
-  a23=arg[1][23];
+  a23=arg[1][24];
   a23=(a23*a08);
   a20=(a20-a23);
-  a24=arg[1][24];
+  a24=arg[1][25];
   a24=(a24*a08);
   a24=(a24*a09);
   a20=(a20+a24);
-  a24=arg[1][25];
+  a24=arg[1][26];
   a24=(a24*a06);
   a07=CLIMB_F(cos)(a07);
   a25=casadi_sq(a07);
   a24=(a24*a25);
   a20=(a20+a24);
-  a24=arg[1][26];
+  a24=arg[1][27];
   a24=(a24*a00);
   a24=(a24*a06);
   a24=(a24*a07);
@@ -508,15 +517,15 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a24);
   a02=(a11*a02);
   a27=(a27-a02);
-  a02=arg[1][27];
+  a02=arg[1][28];
   a02=(a02*a08);
   a08=(a02*a10);
   a27=(a27+a08);
-  a08=arg[1][28];
+  a08=arg[1][29];
   a28=(a08*a16);
   a28=(a28*a25);
   a27=(a27+a28);
-  a28=arg[1][29];
+  a28=arg[1][30];
   a28=(a28*a00);
   a28=(a28*a16);
   a28=(a28*a07);
@@ -524,7 +533,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17*a27);
   a28=(a04*a15);
   a28=(a28/a18);
-  a29=arg[1][30];
+  a29=arg[1][31];
   a01=(a01*a03);
   a29=(a29+a01);
   a26=(a26*a10);
@@ -536,7 +545,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08*a25);
   a08=(a08*a10);
   a29=(a29-a08);
-  a08=arg[1][31];
+  a08=arg[1][32];
   a08=(a08*a00);
   a08=(a08*a07);
   a08=(a08*a10);
@@ -562,7 +571,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19*a27);
   a12=(a12*a29);
   a19=(a19+a12);
-  a12=arg[1][32];
+  a12=arg[1][33];
   a12=(a12/a18);
   a12=(a12*a20);
   a19=(a19-a12);
@@ -571,7 +580,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][6]=a12;
   a12=arg[1][6];
   a12=(a12*a19);
-  a20=arg[1][16];
+  a20=arg[1][17];
   a20=(a20*a19);
   a12=(a12+a20);
   a12=(a12-a21);
@@ -583,14 +592,14 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a16);
   a12=(a12-a05);
   a12=(a12-a23);
-  a23=arg[1][33];
+  a23=arg[1][34];
   a19=(a23*a19);
   a19=(a19*a09);
   a12=(a12-a19);
   a23=(a23*a24);
   a23=(a23*a06);
   a12=(a12-a23);
-  a23=arg[1][34];
+  a23=arg[1][35];
   a23=(a23*a07);
   a12=(a12*a23);
   if (res[0]!=0) res[0][7]=a12;
@@ -684,7 +693,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_f_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_e_flight_jac:(x[7],p[12])->(df_dx[7x7]) */
+/* dsac_e_flight_jac:(x[7],p[13])->(df_dx[7x7]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1268,7 +1277,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_jac_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_flight_mass:(x[7],p[12])->(M[3x3]) */
+/* dsac_e_flight_mass:(x[7],p[13])->(M[3x3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1427,7 +1436,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_mass_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_e_flight_guards:(x[7],p[12])->(g[5]) */
+/* dsac_e_flight_guards:(x[7],p[13])->(g[5]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1533,7 +1542,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_flight_fg:(x[8],pc[35])->(xdot[8],g[5]) */
+/* dsac_e_flight_fg:(x[8],pc[36])->(xdot[8],g[5]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1547,11 +1556,11 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][12];
+  a01=arg[1][13];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][13];
+  a05=arg[1][14];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -1564,13 +1573,13 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][14];
+  a11=arg[1][15];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][15];
+  a12=arg[1][16];
   a13=(a04*a12);
-  a14=arg[1][17];
-  a15=arg[1][18];
+  a14=arg[1][18];
+  a15=arg[1][19];
   a15=(a15*a09);
   a14=(a14+a15);
   a14=(a12*a14);
@@ -1589,31 +1598,31 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a04*a19);
   a18=(a18-a20);
   a13=(a13/a18);
-  a20=arg[1][19];
+  a20=arg[1][20];
   a20=(a20*a02);
-  a21=arg[1][20];
+  a21=arg[1][21];
   a21=(a21*a08);
   a20=(a20-a21);
-  a22=arg[1][21];
+  a22=arg[1][22];
   a22=(a22*a16);
   a20=(a20-a22);
-  a23=arg[1][22];
+  a23=arg[1][23];
   a23=(a23*a02);
   a20=(a20+a23);
-  a23=arg[1][23];
+  a23=arg[1][24];
   a23=(a23*a08);
   a20=(a20-a23);
-  a24=arg[1][24];
+  a24=arg[1][25];
   a24=(a24*a08);
   a24=(a24*a09);
   a20=(a20+a24);
-  a24=arg[1][25];
+  a24=arg[1][26];
   a24=(a24*a06);
   a07=CLIMB_F(cos)(a07);
   a25=casadi_sq(a07);
   a24=(a24*a25);
   a20=(a20+a24);
-  a24=arg[1][26];
+  a24=arg[1][27];
   a24=(a24*a00);
   a24=(a24*a06);
   a24=(a24*a07);
@@ -1629,15 +1638,15 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a24);
   a02=(a11*a02);
   a27=(a27-a02);
-  a02=arg[1][27];
+  a02=arg[1][28];
   a02=(a02*a08);
   a08=(a02*a10);
   a27=(a27+a08);
-  a08=arg[1][28];
+  a08=arg[1][29];
   a28=(a08*a16);
   a28=(a28*a25);
   a27=(a27+a28);
-  a28=arg[1][29];
+  a28=arg[1][30];
   a28=(a28*a00);
   a28=(a28*a16);
   a28=(a28*a07);
@@ -1645,7 +1654,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17*a27);
   a28=(a04*a15);
   a28=(a28/a18);
-  a29=arg[1][30];
+  a29=arg[1][31];
   a01=(a01*a03);
   a29=(a29+a01);
   a26=(a26*a10);
@@ -1657,7 +1666,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08*a25);
   a08=(a08*a10);
   a29=(a29-a08);
-  a08=arg[1][31];
+  a08=arg[1][32];
   a08=(a08*a00);
   a08=(a08*a07);
   a08=(a08*a10);
@@ -1683,7 +1692,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19*a27);
   a12=(a12*a29);
   a19=(a19+a12);
-  a12=arg[1][32];
+  a12=arg[1][33];
   a12=(a12/a18);
   a12=(a12*a20);
   a19=(a19-a12);
@@ -1692,7 +1701,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][6]=a12;
   a12=arg[1][6];
   a12=(a12*a19);
-  a20=arg[1][16];
+  a20=arg[1][17];
   a20=(a20*a19);
   a12=(a12+a20);
   a12=(a12-a21);
@@ -1704,14 +1713,14 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a16);
   a12=(a12-a05);
   a12=(a12-a23);
-  a23=arg[1][33];
+  a23=arg[1][34];
   a19=(a23*a19);
   a19=(a19*a09);
   a12=(a12-a19);
   a23=(a23*a24);
   a23=(a23*a06);
   a12=(a12-a23);
-  a23=arg[1][34];
+  a23=arg[1][35];
   a23=(a23*a07);
   a12=(a12*a23);
   if (res[0]!=0) res[0][7]=a12;
@@ -1817,7 +1826,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_e_flight_rates:(x[7],xdot[7],p[12])->(dg_dt[5]) */
+/* dsac_e_flight_rates:(x[7],xdot[7],p[13])->(dg_dt[5]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1922,7 +1931,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_rates_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_flight_times:(p[12])->(ts_tmax[2]) */
+/* dsac_e_flight_times:(p[13])->(ts_tmax[2]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2022,7 +2031,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_times_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_flight_enabled:(x[7],p[12])->(enabled[5]) */
+/* dsac_e_flight_enabled:(x[7],p[13])->(enabled[5]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2204,7 +2213,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_enabled_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_e_stance_pre:(p[12])->(c[21]) */
+/* dsac_e_stance_pre:(p[13])->(c[22]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2293,15 +2302,17 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=(a13*a09);
   a13=(a13*a06);
   if (res[0]!=0) res[0][18]=a13;
+  a13=(a03+a09);
+  if (res[0]!=0) res[0][19]=a13;
   a03=(a01*a03);
   a01=(a01*a09);
   a03=(a03+a01);
-  if (res[0]!=0) res[0][19]=a03;
+  if (res[0]!=0) res[0][20]=a03;
   a14=(a14*a02);
   a14=(a14*a05);
   a14=(a14*a09);
   a14=(a14*a06);
-  if (res[0]!=0) res[0][20]=a14;
+  if (res[0]!=0) res[0][21]=a14;
   return 0;
 }
 
@@ -2390,7 +2401,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_pre_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_stance_f:(x[8],pc[33])->(xdot[8]) */
+/* dsac_e_stance_f:(x[8],pc[35])->(xdot[8]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2405,16 +2416,16 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=CLIMB_R(0.);
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
-  a01=arg[1][12];
+  a01=arg[1][13];
   a02=arg[0][2];
   a03=CLIMB_F(sin)(a02);
   a01=(a01*a03);
-  a04=arg[1][13];
+  a04=arg[1][14];
   a05=arg[0][6];
   a06=CLIMB_F(sin)(a05);
   a04=(a04*a06);
   a01=(a01-a04);
-  a07=arg[1][14];
+  a07=arg[1][15];
   a08=arg[1][10];
   a08=(a08*a06);
   a09=CLIMB_F(cos)(a08);
@@ -2425,29 +2436,29 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10+a02);
   a07=(a07*a10);
   a01=(a01-a07);
-  a10=arg[1][15];
+  a10=arg[1][16];
   a10=(a10*a03);
   a01=(a01+a10);
-  a10=arg[1][16];
+  a10=arg[1][17];
   a10=(a10*a06);
   a01=(a01-a10);
-  a03=arg[1][17];
+  a03=arg[1][18];
   a03=(a03*a06);
   a03=(a03*a09);
   a01=(a01+a03);
-  a03=arg[1][18];
+  a03=arg[1][19];
   a03=(a03*a08);
   a05=CLIMB_F(cos)(a05);
   a06=casadi_sq(a05);
   a03=(a03*a06);
   a01=(a01+a03);
-  a03=arg[1][19];
+  a03=arg[1][20];
   a03=(a03*a00);
   a03=(a03*a08);
   a03=(a03*a05);
   a01=(a01+a03);
-  a03=arg[1][21];
-  a06=arg[1][22];
+  a03=arg[1][22];
+  a06=arg[1][23];
   a06=(a06*a09);
   a03=(a03+a06);
   a01=(a01/a03);
@@ -2455,12 +2466,12 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a03;
   a03=arg[1][9];
   if (res[0]!=0) res[0][6]=a03;
-  a03=arg[1][23];
+  a03=arg[1][24];
   a06=(a03*a01);
   a06=(a06*a09);
   a09=arg[1][6];
   a09=(a09*a01);
-  a02=arg[1][20];
+  a02=arg[1][21];
   a02=(a02*a01);
   a09=(a09+a02);
   a09=(a09+a04);
@@ -2471,7 +2482,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03*a00);
   a03=(a03*a08);
   a06=(a06-a03);
-  a03=arg[1][24];
+  a03=arg[1][25];
   a03=(a03*a05);
   a06=(a06*a03);
   if (res[0]!=0) res[0][7]=a06;
@@ -2565,7 +2576,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_f_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_e_stance_jac:(x[7],p[12])->(df_dx[7x7]) */
+/* dsac_e_stance_jac:(x[7],p[13])->(df_dx[7x7]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2847,7 +2858,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_stance_mass:(x[7],p[12])->(M[3x3]) */
+/* dsac_e_stance_mass:(x[7],p[13])->(M[3x3]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3006,14 +3017,14 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_e_stance_guards:(x[7],p[12])->(g[6]) */
+/* dsac_e_stance_guards:(x[7],p[13])->(g[9]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29;
+  casadi_real a24, a25, a26, a27, a28, a29, a30;
   a00=arg[0][6];
   a01=CLIMB_F(sin)(a00);
   if (res[0]!=0) res[0][0]=a01;
@@ -3113,49 +3124,69 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a02=(a02*a13);
   a28=(a28+a02);
   a18=(a18/a28);
-  a07=(a07*a18);
-  a28=casadi_sq(a29);
-  a02=(a10*a28);
-  a13=(a02*a23);
-  a15=(a04*a28);
-  a19=(a15*a05);
-  a13=(a13-a19);
-  a28=(a16*a28);
-  a19=(a28*a05);
-  a13=(a13-a19);
+  a02=(a07*a18);
+  a13=casadi_sq(a29);
+  a15=(a10*a13);
+  a19=(a15*a23);
+  a12=(a04*a13);
+  a30=(a12*a05);
+  a19=(a19-a30);
+  a13=(a16*a13);
+  a30=(a13*a05);
+  a19=(a19-a30);
   a24=(a24*a09);
   a24=(a24*a22);
   a24=(a24*a01);
   a01=(a24*a14);
-  a13=(a13+a01);
+  a19=(a19+a01);
   a25=(a25*a09);
   a25=(a25*a22);
   a22=(a25*a23);
   a22=(a22*a27);
-  a13=(a13+a22);
+  a19=(a19+a22);
   a26=(a26*a09);
   a26=(a26*a21);
   a26=(a26*a29);
   a26=(a26*a23);
   a26=(a26*a00);
-  a13=(a13+a26);
-  a07=(a07-a13);
-  if (res[0]!=0) res[0][1]=a07;
+  a19=(a19+a26);
+  a02=(a02-a19);
+  if (res[0]!=0) res[0][1]=a02;
+  a19=CLIMB_R(5.0000000000000000e-01);
+  a26=(a03+a09);
+  a28=(a26*a28);
   a04=(a04*a05);
   a10=(a10*a23);
   a04=(a04-a10);
   a16=(a16*a05);
   a04=(a04+a16);
+  a16=casadi_sq(a04);
+  a28=(a28-a16);
+  a16=(a26*a28);
+  a26=(a26*a07);
+  a26=(a07*a26);
+  a16=(a16-a26);
+  a28=(a28/a16);
+  a07=(a07*a04);
+  a07=(a07/a16);
+  a16=arg[1][11];
+  a07=(a07*a16);
+  a26=(a28+a07);
+  a26=(a19*a26);
+  a28=(a28-a07);
+  a19=(a19*a28);
+  a19=(a26+a19);
+  a19=(a02*a19);
   a04=(a04*a18);
   a03=(a17*a03);
   a17=(a17*a09);
   a03=(a03+a17);
-  a15=(a15*a06);
-  a03=(a03+a15);
-  a02=(a02*a14);
-  a03=(a03-a02);
-  a28=(a28*a06);
-  a03=(a03+a28);
+  a12=(a12*a06);
+  a03=(a03+a12);
+  a15=(a15*a14);
+  a03=(a03-a15);
+  a13=(a13*a06);
+  a03=(a03+a13);
   a24=(a24*a23);
   a03=(a03+a24);
   a25=(a25*a27);
@@ -3170,14 +3201,21 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a20*a14);
   a03=(a03+a20);
   a04=(a04-a03);
-  a03=arg[1][11];
-  a04=(a04/a03);
-  a03=(a07-a04);
-  if (res[0]!=0) res[0][2]=a03;
-  if (res[0]!=0) res[0][3]=a03;
-  a07=(a07+a04);
-  if (res[0]!=0) res[0][4]=a07;
-  if (res[0]!=0) res[0][5]=a07;
+  a04=(a04/a16);
+  a16=-CLIMB_R(5.0000000000000000e-01);
+  a16=(a16*a28);
+  a26=(a26+a16);
+  a26=(a04*a26);
+  a19=(a19+a26);
+  if (res[0]!=0) res[0][2]=a19;
+  a19=(a02-a04);
+  if (res[0]!=0) res[0][3]=a19;
+  if (res[0]!=0) res[0][4]=a19;
+  if (res[0]!=0) res[0][5]=a19;
+  a02=(a02+a04);
+  if (res[0]!=0) res[0][6]=a02;
+  if (res[0]!=0) res[0][7]=a02;
+  if (res[0]!=0) res[0][8]=a02;
   return 0;
 }
 
@@ -3268,13 +3306,13 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_stance_fg:(x[8],pc[33])->(xdot[8],g[6]) */
+/* dsac_e_stance_fg:(x[8],pc[35])->(xdot[8],g[9]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
   a00=arg[0][3];
   if (res[0]!=0) res[0][0]=a00;
   a00=arg[0][4];
@@ -3284,16 +3322,16 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=CLIMB_R(0.);
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
-  a01=arg[1][12];
+  a01=arg[1][13];
   a02=arg[0][2];
   a03=CLIMB_F(sin)(a02);
   a01=(a01*a03);
-  a04=arg[1][13];
+  a04=arg[1][14];
   a05=arg[0][6];
   a06=CLIMB_F(sin)(a05);
   a04=(a04*a06);
   a01=(a01-a04);
-  a07=arg[1][14];
+  a07=arg[1][15];
   a08=arg[1][10];
   a08=(a08*a06);
   a09=CLIMB_F(cos)(a08);
@@ -3304,124 +3342,151 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10+a11);
   a07=(a07*a10);
   a01=(a01-a07);
-  a11=arg[1][15];
+  a11=arg[1][16];
   a11=(a11*a03);
   a01=(a01+a11);
-  a11=arg[1][16];
+  a11=arg[1][17];
   a11=(a11*a06);
   a01=(a01-a11);
-  a12=arg[1][17];
+  a12=arg[1][18];
   a12=(a12*a06);
   a12=(a12*a09);
   a01=(a01+a12);
-  a12=arg[1][18];
+  a12=arg[1][19];
   a12=(a12*a08);
   a05=CLIMB_F(cos)(a05);
   a13=casadi_sq(a05);
   a12=(a12*a13);
   a01=(a01+a12);
-  a12=arg[1][19];
+  a12=arg[1][20];
   a12=(a12*a00);
   a12=(a12*a08);
   a12=(a12*a05);
   a01=(a01+a12);
-  a12=arg[1][21];
-  a14=arg[1][22];
+  a12=arg[1][22];
+  a14=arg[1][23];
   a14=(a14*a09);
   a12=(a12+a14);
   a01=(a01/a12);
-  a12=(-a01);
-  if (res[0]!=0) res[0][5]=a12;
-  a12=arg[1][9];
-  if (res[0]!=0) res[0][6]=a12;
-  a12=arg[1][23];
-  a14=(a12*a01);
-  a14=(a14*a09);
-  a15=arg[1][6];
-  a15=(a15*a01);
-  a16=arg[1][20];
+  a14=(-a01);
+  if (res[0]!=0) res[0][5]=a14;
+  a14=arg[1][9];
+  if (res[0]!=0) res[0][6]=a14;
+  a14=arg[1][24];
+  a15=(a14*a01);
+  a15=(a15*a09);
+  a16=arg[1][6];
   a16=(a16*a01);
-  a15=(a15+a16);
-  a15=(a15+a04);
-  a15=(a15+a07);
-  a15=(a15+a11);
-  a14=(a14-a15);
-  a15=casadi_sq(a00);
-  a12=(a12*a15);
-  a12=(a12*a08);
-  a14=(a14-a12);
-  a12=arg[1][24];
-  a12=(a12*a05);
-  a14=(a14*a12);
-  if (res[0]!=0) res[0][7]=a14;
-  if (res[1]!=0) res[1][0]=a06;
+  a17=arg[1][21];
+  a17=(a17*a01);
+  a16=(a16+a17);
+  a16=(a16+a04);
+  a16=(a16+a07);
+  a16=(a16+a11);
+  a15=(a15-a16);
+  a16=casadi_sq(a00);
+  a14=(a14*a16);
+  a14=(a14*a08);
+  a15=(a15-a14);
   a14=arg[1][25];
-  a12=(a14*a02);
-  a11=arg[1][26];
+  a14=(a14*a05);
+  a15=(a15*a14);
+  if (res[0]!=0) res[0][7]=a15;
+  if (res[1]!=0) res[1][0]=a06;
+  a15=arg[1][26];
+  a14=(a15*a02);
+  a11=arg[1][27];
   a09=(a02*a09);
   a08=(a03*a08);
   a09=(a09-a08);
   a08=(a11*a09);
-  a12=(a12-a08);
-  a08=arg[1][27];
+  a14=(a14-a08);
+  a08=arg[1][28];
   a07=(a08*a02);
-  a12=(a12+a07);
-  a12=(a12*a01);
-  a07=(a11*a15);
-  a04=(a07*a10);
-  a16=(a14*a15);
-  a17=(a16*a03);
-  a04=(a04-a17);
-  a15=(a08*a15);
-  a17=(a15*a03);
-  a04=(a04-a17);
-  a17=arg[1][28];
-  a17=(a17*a06);
-  a06=(a17*a09);
-  a04=(a04+a06);
-  a06=arg[1][29];
-  a18=(a06*a10);
-  a18=(a18*a13);
-  a04=(a04+a18);
-  a18=arg[1][30];
-  a18=(a18*a00);
-  a18=(a18*a10);
-  a18=(a18*a05);
-  a04=(a04+a18);
-  a12=(a12-a04);
-  if (res[1]!=0) res[1][1]=a12;
-  a14=(a14*a03);
+  a14=(a14+a07);
+  a07=(a14*a01);
+  a04=(a11*a16);
+  a17=(a04*a10);
+  a18=(a15*a16);
+  a19=(a18*a03);
+  a17=(a17-a19);
+  a16=(a08*a16);
+  a19=(a16*a03);
+  a17=(a17-a19);
+  a19=arg[1][29];
+  a19=(a19*a06);
+  a06=(a19*a09);
+  a17=(a17+a06);
+  a06=arg[1][30];
+  a20=(a06*a10);
+  a20=(a20*a13);
+  a17=(a17+a20);
+  a20=arg[1][31];
+  a20=(a20*a00);
+  a20=(a20*a10);
+  a20=(a20*a05);
+  a17=(a17+a20);
+  a07=(a07-a17);
+  if (res[1]!=0) res[1][1]=a07;
+  a17=CLIMB_R(5.0000000000000000e-01);
+  a20=arg[1][32];
+  a12=(a20*a12);
+  a15=(a15*a03);
   a11=(a11*a10);
-  a14=(a14-a11);
+  a15=(a15-a11);
   a08=(a08*a03);
-  a14=(a14+a08);
-  a14=(a14*a01);
-  a01=arg[1][31];
+  a15=(a15+a08);
+  a08=casadi_sq(a15);
+  a12=(a12-a08);
+  a08=(a20*a12);
+  a20=(a20*a14);
+  a20=(a14*a20);
+  a08=(a08-a20);
+  a12=(a12/a08);
+  a14=(a14*a15);
+  a14=(a14/a08);
+  a08=arg[1][11];
+  a14=(a14*a08);
+  a20=(a12+a14);
+  a20=(a17*a20);
+  a12=(a12-a14);
+  a17=(a17*a12);
+  a17=(a20+a17);
+  a17=(a07*a17);
+  a15=(a15*a01);
+  a01=arg[1][33];
+  a18=(a18*a02);
+  a01=(a01+a18);
+  a04=(a04*a09);
+  a01=(a01-a04);
   a16=(a16*a02);
   a01=(a01+a16);
-  a07=(a07*a09);
-  a01=(a01-a07);
-  a15=(a15*a02);
-  a01=(a01+a15);
-  a17=(a17*a10);
-  a01=(a01+a17);
+  a19=(a19*a10);
+  a01=(a01+a19);
   a06=(a06*a13);
   a06=(a06*a09);
   a01=(a01-a06);
-  a06=arg[1][32];
+  a06=arg[1][34];
   a06=(a06*a00);
   a06=(a06*a05);
   a06=(a06*a09);
   a01=(a01+a06);
-  a14=(a14-a01);
-  a01=arg[1][11];
-  a14=(a14/a01);
-  a01=(a12-a14);
-  if (res[1]!=0) res[1][2]=a01;
-  if (res[1]!=0) res[1][3]=a01;
-  a12=(a12+a14);
-  if (res[1]!=0) res[1][4]=a12;
-  if (res[1]!=0) res[1][5]=a12;
+  a15=(a15-a01);
+  a15=(a15/a08);
+  a08=-CLIMB_R(5.0000000000000000e-01);
+  a08=(a08*a12);
+  a20=(a20+a08);
+  a20=(a15*a20);
+  a17=(a17+a20);
+  if (res[1]!=0) res[1][2]=a17;
+  a17=(a07-a15);
+  if (res[1]!=0) res[1][3]=a17;
+  if (res[1]!=0) res[1][4]=a17;
+  if (res[1]!=0) res[1][5]=a17;
+  a07=(a07+a15);
+  if (res[1]!=0) res[1][6]=a07;
+  if (res[1]!=0) res[1][7]=a07;
+  if (res[1]!=0) res[1][8]=a07;
   return 0;
 }
 
@@ -3514,7 +3579,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_e_stance_rates:(x[7],xdot[7],p[12])->(dg_dt[6]) */
+/* dsac_e_stance_rates:(x[7],xdot[7],p[13])->(dg_dt[9]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3524,7 +3589,8 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75;
   a00=arg[0][6];
   a01=CLIMB_F(cos)(a00);
   a02=arg[1][6];
@@ -3585,330 +3651,546 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a15=(a15+a31);
   a11=(a11*a16);
   a11=(a11*a12);
-  a12=(a11*a30);
-  a15=(a15+a12);
+  a31=(a11*a30);
+  a15=(a15+a31);
   a15=(a04*a15);
-  a12=(a03*a23);
-  a31=(a04*a22);
-  a12=(a12+a31);
-  a31=(a21*a19);
-  a32=(a31*a06);
-  a33=arg[2][9];
-  a34=casadi_sq(a33);
-  a32=(a32*a34);
-  a35=(a32*a00);
-  a36=(a11*a03);
+  a31=(a03*a23);
+  a32=(a04*a22);
+  a31=(a31+a32);
+  a32=(a21*a19);
+  a33=(a32*a06);
+  a34=arg[2][9];
+  a35=casadi_sq(a34);
+  a33=(a33*a35);
+  a36=(a33*a00);
+  a37=(a11*a03);
   a26=(a21*a26);
-  a26=(a26*a34);
-  a37=(a26*a00);
-  a36=(a36-a37);
-  a16=(a19*a16);
-  a16=(a16*a06);
-  a37=(a16*a12);
-  a36=(a36-a37);
-  a37=(a17*a03);
-  a36=(a36+a37);
+  a26=(a26*a35);
+  a38=(a26*a00);
+  a37=(a37-a38);
+  a38=(a19*a16);
+  a38=(a38*a06);
+  a39=(a38*a31);
+  a37=(a37-a39);
+  a39=(a17*a03);
+  a37=(a37+a39);
   a27=(a21*a27);
   a27=(a27*a06);
-  a27=(a27*a34);
-  a37=(a27*a00);
-  a36=(a36-a37);
-  a31=(a31*a05);
-  a31=(a31*a06);
-  a31=(a31*a34);
-  a37=(a31*a00);
-  a38=(a37*a23);
-  a36=(a36+a38);
-  a38=casadi_sq(a21);
-  a38=(a38*a19);
-  a39=(a38*a05);
-  a39=(a39*a06);
-  a39=(a39*a34);
-  a40=(a39*a22);
-  a41=casadi_sq(a01);
-  a42=(a40*a41);
-  a36=(a36+a42);
-  a42=CLIMB_R(2.);
-  a42=(a42*a21);
-  a42=(a42*a19);
-  a05=(a42*a05);
+  a27=(a27*a35);
+  a39=(a27*a00);
+  a37=(a37-a39);
+  a32=(a32*a05);
+  a32=(a32*a06);
+  a32=(a32*a35);
+  a39=(a32*a00);
+  a40=(a39*a23);
+  a37=(a37+a40);
+  a40=casadi_sq(a21);
+  a40=(a40*a19);
+  a41=(a40*a05);
+  a41=(a41*a06);
+  a41=(a41*a35);
+  a42=(a41*a22);
+  a43=casadi_sq(a01);
+  a44=(a42*a43);
+  a37=(a37+a44);
+  a44=CLIMB_R(2.);
+  a44=(a44*a21);
+  a44=(a44*a19);
+  a05=(a44*a05);
   a05=(a05*a06);
-  a05=(a05*a33);
-  a43=(a05*a08);
-  a44=(a43*a22);
-  a45=(a44*a01);
-  a36=(a36+a45);
-  a36=(a36/a25);
-  a45=(a20*a36);
-  a46=(a35+a45);
-  a46=(a12*a46);
-  a42=(a42*a06);
-  a42=(a42*a33);
-  a47=(a42*a08);
-  a48=(a47*a01);
-  a38=(a38*a06);
-  a38=(a38*a34);
-  a34=(a38*a41);
-  a49=(a48+a34);
+  a05=(a05*a34);
+  a45=(a05*a08);
+  a46=(a45*a22);
+  a47=(a46*a01);
+  a37=(a37+a47);
+  a37=(a37/a25);
+  a47=(a20*a37);
+  a48=(a36+a47);
+  a48=(a31*a48);
+  a44=(a44*a06);
+  a44=(a44*a34);
+  a49=(a44*a08);
+  a50=(a49*a01);
+  a40=(a40*a06);
+  a40=(a40*a35);
+  a35=(a40*a43);
+  a51=(a50+a35);
   a09=(a20*a09);
-  a49=(a49+a09);
-  a50=(a16*a30);
-  a49=(a49+a50);
-  a49=(a24*a49);
-  a46=(a46-a49);
-  a15=(a15+a46);
-  a49=(a07*a36);
-  a50=(a13*a36);
-  a51=(a49+a50);
-  a51=(a03*a51);
-  a15=(a15-a51);
-  a51=arg[1][2];
-  a15=(a15*a51);
-  a52=(a08+a08);
-  a53=(a07*a03);
-  a54=(a13*a03);
-  a55=(a53+a54);
-  a56=(a20*a12);
-  a55=(a55-a56);
-  a55=(a52*a55);
-  a57=(a12*a01);
-  a42=(a42*a57);
-  a55=(a55-a42);
-  a57=(a01*a30);
-  a58=(a22*a57);
-  a58=(a05*a58);
-  a55=(a55+a58);
-  a58=arg[1][5];
-  a55=(a55*a58);
-  a15=(a15+a55);
-  a55=(a23*a30);
-  a55=(a31*a55);
-  a59=(a32*a24);
-  a55=(a55-a59);
-  a60=(a27*a30);
-  a55=(a55-a60);
-  a60=(a26*a30);
-  a55=(a55-a60);
-  a57=(a43*a57);
-  a60=(a41*a30);
-  a60=(a39*a60);
+  a51=(a51+a09);
+  a52=(a38*a30);
+  a51=(a51+a52);
+  a51=(a24*a51);
+  a48=(a48-a51);
+  a15=(a15+a48);
+  a51=(a07*a37);
+  a52=(a13*a37);
+  a53=(a51+a52);
+  a53=(a03*a53);
+  a15=(a15-a53);
+  a53=arg[1][2];
+  a15=(a15*a53);
+  a54=(a08+a08);
+  a55=(a07*a03);
+  a56=(a13*a03);
+  a57=(a55+a56);
+  a58=(a20*a31);
+  a57=(a57-a58);
+  a57=(a54*a57);
+  a59=(a31*a01);
+  a59=(a44*a59);
+  a57=(a57-a59);
+  a60=(a01*a30);
+  a61=(a22*a60);
+  a61=(a05*a61);
+  a57=(a57+a61);
+  a61=arg[1][5];
+  a57=(a57*a61);
+  a15=(a15+a57);
+  a57=(a23*a30);
+  a57=(a32*a57);
+  a62=(a33*a24);
+  a57=(a57-a62);
+  a63=(a27*a30);
+  a57=(a57-a63);
+  a63=(a26*a30);
+  a57=(a57-a63);
+  a60=(a45*a60);
+  a63=(a43*a30);
+  a63=(a41*a63);
+  a60=(a60+a63);
+  a60=(a23*a60);
+  a63=(a39*a30);
+  a64=(a37/a25);
+  a65=(a64*a18);
+  a65=(a29*a65);
+  a63=(a63-a65);
+  a63=(a22*a63);
+  a60=(a60-a63);
+  a60=(a60+a48);
+  a60=(a21*a60);
   a57=(a57+a60);
-  a57=(a23*a57);
-  a60=(a37*a30);
-  a61=(a36/a25);
-  a62=(a61*a18);
-  a62=(a29*a62);
-  a60=(a60-a62);
-  a60=(a22*a60);
+  a57=(a01*a57);
+  a60=(a46*a30);
+  a48=(a49*a31);
+  a60=(a60-a48);
+  a63=(a01+a01);
+  a30=(a42*a30);
+  a65=(a40*a31);
+  a30=(a30-a65);
+  a30=(a63*a30);
+  a60=(a60+a30);
+  a60=(a00*a60);
   a57=(a57-a60);
-  a57=(a57+a46);
-  a57=(a21*a57);
-  a55=(a55+a57);
-  a55=(a01*a55);
-  a57=(a44*a30);
-  a47=(a47*a12);
-  a57=(a57-a47);
-  a46=(a01+a01);
-  a30=(a40*a30);
-  a60=(a38*a12);
-  a30=(a30-a60);
-  a30=(a46*a30);
-  a57=(a57+a30);
-  a57=(a00*a57);
-  a55=(a55-a57);
-  a55=(a55*a02);
-  a15=(a15+a55);
+  a57=(a57*a02);
+  a15=(a15+a57);
   if (res[0]!=0) res[0][1]=a15;
-  a15=arg[2][11];
-  a36=(a36/a15);
-  a55=(a07*a36);
-  a57=(a13*a36);
-  a55=(a55+a57);
-  a57=(a10-a55);
-  a57=(a57+a14);
-  a30=(a54-a56);
-  a30=(a30+a53);
-  a30=(a30/a15);
-  a62=(a18-a30);
-  a63=(a62/a25);
-  a64=(a17*a63);
-  a57=(a57+a64);
-  a64=(a11*a63);
-  a57=(a57+a64);
-  a57=(a04*a57);
-  a64=(a35/a15);
-  a36=(a20*a36);
-  a64=(a64+a36);
-  a36=(a64-a48);
-  a36=(a36-a34);
-  a36=(a36-a09);
-  a65=(a16*a63);
-  a36=(a36-a65);
-  a36=(a24*a36);
+  a15=CLIMB_R(5.0000000000000000e-01);
+  a57=(a12+a06);
+  a60=(a57*a25);
+  a30=(a56-a58);
+  a30=(a30+a55);
+  a66=casadi_sq(a30);
+  a60=(a60-a66);
+  a66=(a57*a60);
+  a67=(a57*a18);
+  a68=(a18*a67);
+  a66=(a66-a68);
+  a60=(a60/a66);
+  a68=(a18*a30);
+  a68=(a68/a66);
+  a69=arg[2][11];
+  a70=(a68*a69);
+  a71=(a60+a70);
+  a71=(a15*a71);
+  a72=-CLIMB_R(5.0000000000000000e-01);
+  a70=(a60-a70);
+  a73=(a72*a70);
+  a73=(a71+a73);
+  a73=(a73/a69);
+  a74=(a37*a73);
+  a75=(a30*a37);
+  a12=(a16*a12);
+  a16=(a16*a06);
+  a12=(a12+a16);
+  a16=(a14*a04);
+  a12=(a12+a16);
+  a16=(a09*a24);
+  a12=(a12-a16);
+  a16=(a10*a04);
+  a12=(a12+a16);
+  a16=(a36*a31);
+  a12=(a12+a16);
+  a16=(a35*a24);
+  a12=(a12-a16);
   a28=(a28*a21);
   a28=(a28*a19);
   a28=(a28*a06);
-  a28=(a28*a33);
+  a28=(a28*a34);
   a08=(a28*a08);
-  a33=(a08*a01);
-  a33=(a33/a15);
-  a06=(a34/a15);
-  a19=(a33-a06);
-  a65=(a09/a15);
-  a19=(a19-a65);
-  a19=(a19-a35);
-  a19=(a19-a45);
-  a19=(a12*a19);
-  a36=(a36-a19);
-  a57=(a57+a36);
-  a19=(a10/a15);
-  a66=(a14/a15);
-  a19=(a19+a66);
-  a66=(a19+a49);
-  a66=(a66+a50);
-  a66=(a03*a66);
-  a57=(a57-a66);
-  a57=(a57*a51);
-  a66=(a24/a15);
-  a67=(a01*a66);
-  a28=(a28*a67);
-  a67=(a28-a42);
-  a68=(a04/a15);
-  a07=(a07*a68);
-  a20=(a20*a66);
-  a69=(a07-a20);
-  a13=(a13*a68);
-  a69=(a69+a13);
-  a69=(a69+a53);
-  a69=(a69+a54);
-  a69=(a69-a56);
-  a69=(a52*a69);
-  a67=(a67+a69);
-  a69=(a01*a63);
-  a68=(a22*a69);
-  a68=(a05*a68);
-  a67=(a67+a68);
-  a67=(a67*a58);
-  a57=(a57+a67);
-  a15=(a12/a15);
-  a32=(a32*a15);
-  a15=(a32-a59);
-  a67=(a23*a63);
-  a67=(a31*a67);
-  a15=(a15+a67);
-  a67=(a27*a63);
-  a15=(a15-a67);
-  a67=(a26*a63);
-  a15=(a15-a67);
-  a69=(a43*a69);
-  a67=(a41*a63);
-  a67=(a39*a67);
-  a69=(a69+a67);
-  a69=(a23*a69);
-  a67=(a37*a63);
-  a62=(a61*a62);
-  a62=(a29*a62);
-  a67=(a67-a62);
-  a67=(a22*a67);
-  a69=(a69-a67);
-  a69=(a69+a36);
-  a69=(a21*a69);
-  a15=(a15+a69);
-  a15=(a01*a15);
-  a08=(a08*a66);
-  a69=(a08-a47);
-  a36=(a44*a63);
-  a69=(a69+a36);
-  a63=(a40*a63);
-  a38=(a38*a66);
-  a66=(a38+a60);
-  a63=(a63-a66);
-  a63=(a46*a63);
-  a69=(a69+a63);
-  a69=(a00*a69);
-  a15=(a15-a69);
-  a15=(a15*a02);
-  a57=(a57+a15);
-  if (res[0]!=0) res[0][2]=a57;
-  if (res[0]!=0) res[0][3]=a57;
-  a55=(a55+a10);
-  a55=(a55+a14);
+  a34=(a08*a01);
+  a06=(a34*a24);
+  a12=(a12+a06);
+  a75=(a75-a12);
+  a75=(a75/a69);
+  a12=(a18*a37);
+  a06=(a09*a31);
+  a19=(a14*a03);
+  a06=(a06-a19);
+  a19=(a10*a03);
+  a06=(a06-a19);
+  a19=(a36*a24);
+  a06=(a06+a19);
+  a19=(a65*a43);
+  a06=(a06+a19);
+  a19=(a48*a01);
+  a06=(a06+a19);
+  a12=(a12-a06);
+  a06=(a75+a12);
+  a06=(a15*a06);
+  a19=(a69*a06);
+  a72=(a72*a75);
+  a12=(a15*a12);
+  a72=(a72+a12);
+  a12=(a69*a72);
+  a19=(a19-a12);
+  a12=(a19/a66);
+  a75=(a18*a12);
+  a74=(a74+a75);
+  a75=(a30+a30);
+  a68=(a68/a66);
+  a68=(a68*a19);
+  a60=(a60/a66);
+  a72=(a72+a06);
+  a60=(a60*a72);
+  a68=(a68+a60);
+  a60=(a57*a68);
+  a06=(a75*a60);
+  a74=(a74+a06);
+  a72=(a72/a66);
+  a75=(a75*a72);
+  a74=(a74-a75);
+  a75=(a07*a74);
+  a66=(a13*a74);
+  a75=(a75+a66);
+  a15=(a15*a70);
+  a71=(a71+a15);
+  a15=(a10*a71);
+  a75=(a75+a15);
+  a15=(a14*a71);
+  a75=(a75+a15);
+  a15=(a30*a73);
+  a70=(a18*a71);
+  a15=(a15+a70);
+  a70=(a15/a25);
+  a66=(a17*a70);
+  a75=(a75+a66);
+  a66=(a11*a70);
+  a75=(a75+a66);
+  a75=(a04*a75);
+  a66=(a36*a73);
+  a74=(a20*a74);
+  a66=(a66+a74);
+  a74=(a01*a71);
+  a49=(a49*a74);
+  a66=(a66+a49);
+  a49=(a43*a71);
+  a49=(a40*a49);
+  a66=(a66+a49);
+  a49=(a09*a71);
+  a66=(a66+a49);
+  a49=(a38*a70);
+  a66=(a66+a49);
+  a66=(a24*a66);
+  a49=(a35*a73);
+  a06=(a34*a73);
+  a49=(a49-a06);
+  a06=(a09*a73);
+  a49=(a49+a06);
+  a06=(a36*a71);
+  a49=(a49-a06);
+  a12=(a30*a12);
+  a67=(a67*a68);
+  a12=(a12+a67);
+  a68=(a18*a68);
+  a68=(a57*a68);
+  a12=(a12+a68);
+  a68=(a37*a71);
+  a12=(a12+a68);
+  a68=(a20*a12);
+  a49=(a49-a68);
+  a49=(a31*a49);
+  a66=(a66+a49);
+  a75=(a75-a66);
+  a49=(a07*a12);
+  a68=(a10*a73);
+  a67=(a14*a73);
+  a68=(a68+a67);
+  a49=(a49-a68);
+  a12=(a13*a12);
+  a49=(a49+a12);
+  a49=(a03*a49);
+  a75=(a75-a49);
+  a75=(a75*a53);
+  a49=(a24*a73);
+  a12=(a20*a49);
+  a68=(a04*a73);
+  a67=(a07*a68);
+  a12=(a12-a67);
+  a68=(a13*a68);
+  a12=(a12-a68);
+  a68=(a03*a71);
+  a67=(a07*a68);
+  a12=(a12+a67);
+  a68=(a13*a68);
+  a12=(a12+a68);
+  a68=(a31*a71);
+  a68=(a20*a68);
+  a12=(a12-a68);
+  a12=(a54*a12);
+  a68=(a01*a49);
+  a68=(a28*a68);
+  a74=(a31*a74);
+  a44=(a44*a74);
+  a68=(a68+a44);
+  a12=(a12-a68);
+  a68=(a01*a70);
+  a44=(a22*a68);
+  a44=(a05*a44);
+  a12=(a12+a44);
+  a12=(a12*a61);
+  a75=(a75+a12);
+  a12=(a23*a70);
+  a12=(a32*a12);
+  a73=(a31*a73);
+  a73=(a33*a73);
+  a44=(a24*a71);
+  a44=(a33*a44);
+  a73=(a73+a44);
+  a12=(a12-a73);
+  a73=(a27*a70);
+  a12=(a12-a73);
+  a73=(a26*a70);
+  a12=(a12-a73);
+  a68=(a45*a68);
+  a73=(a43*a70);
+  a73=(a41*a73);
+  a68=(a68+a73);
+  a68=(a23*a68);
+  a72=(a57*a72);
+  a57=(a57*a60);
+  a72=(a72-a57);
+  a15=(a64*a15);
+  a72=(a72-a15);
+  a72=(a29*a72);
+  a15=(a39*a70);
+  a72=(a72+a15);
+  a72=(a22*a72);
+  a68=(a68-a72);
+  a68=(a68-a66);
+  a68=(a21*a68);
+  a12=(a12+a68);
+  a12=(a01*a12);
+  a68=(a46*a70);
+  a66=(a08*a49);
+  a72=(a48*a71);
+  a66=(a66+a72);
+  a68=(a68-a66);
+  a49=(a40*a49);
+  a71=(a65*a71);
+  a49=(a49-a71);
+  a70=(a42*a70);
+  a49=(a49+a70);
+  a49=(a63*a49);
+  a68=(a68+a49);
+  a68=(a00*a68);
+  a12=(a12-a68);
+  a12=(a12*a02);
+  a75=(a75+a12);
+  if (res[0]!=0) res[0][2]=a75;
+  a37=(a37/a69);
+  a75=(a07*a37);
+  a12=(a13*a37);
+  a75=(a75+a12);
+  a12=(a10-a75);
+  a12=(a12+a14);
+  a30=(a30/a69);
+  a68=(a18-a30);
+  a49=(a68/a25);
+  a70=(a17*a49);
+  a12=(a12+a70);
+  a70=(a11*a49);
+  a12=(a12+a70);
+  a12=(a04*a12);
+  a70=(a36/a69);
+  a37=(a20*a37);
+  a70=(a70+a37);
+  a37=(a70-a50);
+  a37=(a37-a35);
+  a37=(a37-a09);
+  a71=(a38*a49);
+  a37=(a37-a71);
+  a37=(a24*a37);
+  a34=(a34/a69);
+  a71=(a35/a69);
+  a66=(a34-a71);
+  a72=(a09/a69);
+  a66=(a66-a72);
+  a66=(a66-a36);
+  a66=(a66-a47);
+  a66=(a31*a66);
+  a37=(a37-a66);
+  a12=(a12+a37);
+  a66=(a10/a69);
+  a15=(a14/a69);
+  a66=(a66+a15);
+  a15=(a66+a51);
+  a15=(a15+a52);
+  a15=(a03*a15);
+  a12=(a12-a15);
+  a12=(a12*a53);
+  a15=(a24/a69);
+  a57=(a01*a15);
+  a28=(a28*a57);
+  a57=(a28-a59);
+  a60=(a04/a69);
+  a07=(a07*a60);
+  a20=(a20*a15);
+  a73=(a07-a20);
+  a13=(a13*a60);
+  a73=(a73+a13);
+  a73=(a73+a55);
+  a73=(a73+a56);
+  a73=(a73-a58);
+  a73=(a54*a73);
+  a57=(a57+a73);
+  a73=(a01*a49);
+  a60=(a22*a73);
+  a60=(a05*a60);
+  a57=(a57+a60);
+  a57=(a57*a61);
+  a12=(a12+a57);
+  a69=(a31/a69);
+  a33=(a33*a69);
+  a69=(a33-a62);
+  a57=(a23*a49);
+  a57=(a32*a57);
+  a69=(a69+a57);
+  a57=(a27*a49);
+  a69=(a69-a57);
+  a57=(a26*a49);
+  a69=(a69-a57);
+  a73=(a45*a73);
+  a57=(a43*a49);
+  a57=(a41*a57);
+  a73=(a73+a57);
+  a73=(a23*a73);
+  a57=(a39*a49);
+  a68=(a64*a68);
+  a68=(a29*a68);
+  a57=(a57-a68);
+  a57=(a22*a57);
+  a73=(a73-a57);
+  a73=(a73+a37);
+  a73=(a21*a73);
+  a69=(a69+a73);
+  a69=(a01*a69);
+  a08=(a08*a15);
+  a73=(a08-a48);
+  a37=(a46*a49);
+  a73=(a73+a37);
+  a49=(a42*a49);
+  a40=(a40*a15);
+  a15=(a40+a65);
+  a49=(a49-a15);
+  a49=(a63*a49);
+  a73=(a73+a49);
+  a73=(a00*a73);
+  a69=(a69-a73);
+  a69=(a69*a02);
+  a12=(a12+a69);
+  if (res[0]!=0) res[0][3]=a12;
+  if (res[0]!=0) res[0][4]=a12;
+  if (res[0]!=0) res[0][5]=a12;
+  a75=(a75+a10);
+  a75=(a75+a14);
   a30=(a30+a18);
   a25=(a30/a25);
   a17=(a17*a25);
-  a55=(a55+a17);
+  a75=(a75+a17);
   a11=(a11*a25);
-  a55=(a55+a11);
-  a04=(a04*a55);
-  a64=(a64+a48);
-  a64=(a64+a34);
-  a64=(a64+a09);
-  a16=(a16*a25);
-  a64=(a64+a16);
-  a24=(a24*a64);
-  a06=(a06-a33);
-  a06=(a06+a65);
-  a06=(a06-a35);
-  a06=(a06-a45);
-  a12=(a12*a06);
-  a24=(a24+a12);
+  a75=(a75+a11);
+  a04=(a04*a75);
+  a70=(a70+a50);
+  a70=(a70+a35);
+  a70=(a70+a09);
+  a38=(a38*a25);
+  a70=(a70+a38);
+  a24=(a24*a70);
+  a71=(a71-a34);
+  a71=(a71+a72);
+  a71=(a71-a36);
+  a71=(a71-a47);
+  a31=(a31*a71);
+  a24=(a24+a31);
   a04=(a04-a24);
-  a49=(a49-a19);
-  a49=(a49+a50);
-  a03=(a03*a49);
+  a51=(a51-a66);
+  a51=(a51+a52);
+  a03=(a03*a51);
   a04=(a04-a03);
-  a04=(a04*a51);
+  a04=(a04*a53);
   a20=(a20-a07);
   a20=(a20-a13);
-  a20=(a20+a53);
-  a20=(a20+a54);
-  a20=(a20-a56);
-  a52=(a52*a20);
-  a28=(a28+a42);
-  a52=(a52-a28);
+  a20=(a20+a55);
+  a20=(a20+a56);
+  a20=(a20-a58);
+  a54=(a54*a20);
+  a28=(a28+a59);
+  a54=(a54-a28);
   a28=(a01*a25);
-  a42=(a22*a28);
-  a05=(a05*a42);
-  a52=(a52+a05);
-  a52=(a52*a58);
-  a04=(a04+a52);
-  a52=(a23*a25);
-  a31=(a31*a52);
-  a32=(a32+a59);
-  a31=(a31-a32);
+  a59=(a22*a28);
+  a05=(a05*a59);
+  a54=(a54+a05);
+  a54=(a54*a61);
+  a04=(a04+a54);
+  a54=(a23*a25);
+  a32=(a32*a54);
+  a33=(a33+a62);
+  a32=(a32-a33);
   a27=(a27*a25);
-  a31=(a31-a27);
+  a32=(a32-a27);
   a26=(a26*a25);
-  a31=(a31-a26);
-  a43=(a43*a28);
-  a41=(a41*a25);
-  a39=(a39*a41);
-  a43=(a43+a39);
-  a23=(a23*a43);
-  a37=(a37*a25);
-  a61=(a61*a30);
-  a29=(a29*a61);
-  a37=(a37-a29);
-  a22=(a22*a37);
+  a32=(a32-a26);
+  a45=(a45*a28);
+  a43=(a43*a25);
+  a41=(a41*a43);
+  a45=(a45+a41);
+  a23=(a23*a45);
+  a39=(a39*a25);
+  a64=(a64*a30);
+  a29=(a29*a64);
+  a39=(a39-a29);
+  a22=(a22*a39);
   a23=(a23-a22);
   a23=(a23-a24);
   a21=(a21*a23);
-  a31=(a31+a21);
-  a01=(a01*a31);
-  a44=(a44*a25);
-  a08=(a08+a47);
-  a44=(a44-a08);
-  a38=(a38-a60);
-  a40=(a40*a25);
-  a38=(a38+a40);
-  a46=(a46*a38);
-  a44=(a44+a46);
-  a00=(a00*a44);
+  a32=(a32+a21);
+  a01=(a01*a32);
+  a46=(a46*a25);
+  a08=(a08+a48);
+  a46=(a46-a08);
+  a40=(a40-a65);
+  a42=(a42*a25);
+  a40=(a40+a42);
+  a63=(a63*a40);
+  a46=(a46+a63);
+  a00=(a00*a46);
   a01=(a01-a00);
   a01=(a01*a02);
   a04=(a04+a01);
-  if (res[0]!=0) res[0][4]=a04;
-  if (res[0]!=0) res[0][5]=a04;
+  if (res[0]!=0) res[0][6]=a04;
+  if (res[0]!=0) res[0][7]=a04;
+  if (res[0]!=0) res[0][8]=a04;
   return 0;
 }
 
@@ -4001,7 +4283,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_rates_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_stance_times:(p[12])->(ts_tmax[2]) */
+/* dsac_e_stance_times:(p[13])->(ts_tmax[2]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4101,7 +4383,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_times_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_stance_contact:(x[7],p[12])->(nt[2]) */
+/* dsac_e_stance_contact:(x[7],p[13])->(nt[2]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4355,93 +4637,108 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_e_stance_enabled:(x[7],p[12])->(enabled[6]) */
+/* dsac_e_stance_enabled:(x[7],p[13])->(enabled[9]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14;
+  casadi_real a12, a13, a14, a15;
   a00=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[1][11];
   a01=(CLIMB_R(1.)/a00);
+  a02=-CLIMB_R(1.5000000000000000e+00);
+  a03=arg[1][12];
+  a02=(a02+a03);
+  a02=casadi_fmin(a01,a02);
+  if (res[0]!=0) res[0][2]=a02;
   a02=arg[1][0];
-  a03=arg[1][1];
-  a04=(a02+a03);
-  a05=arg[1][5];
-  a06=arg[1][6];
-  a05=(a05+a06);
-  a06=arg[1][3];
-  a07=casadi_sq(a06);
-  a07=(a07*a02);
-  a05=(a05+a07);
-  a07=arg[1][4];
+  a04=arg[1][1];
+  a05=(a02+a04);
+  a06=arg[1][5];
+  a07=arg[1][6];
+  a06=(a06+a07);
+  a07=arg[1][3];
   a08=casadi_sq(a07);
-  a08=(a08*a03);
-  a05=(a05+a08);
-  a08=arg[1][2];
-  a09=casadi_sq(a08);
-  a09=(a09*a03);
-  a05=(a05+a09);
-  a09=-CLIMB_R(2.);
-  a09=(a09*a07);
-  a09=(a09*a08);
-  a09=(a09*a03);
-  a10=arg[1][10];
-  a11=arg[0][6];
-  a11=CLIMB_F(sin)(a11);
-  a10=(a10*a11);
-  a11=CLIMB_F(cos)(a10);
-  a09=(a09*a11);
-  a05=(a05+a09);
-  a05=(a04*a05);
-  a06=(a06*a02);
-  a02=arg[0][2];
-  a09=CLIMB_F(sin)(a02);
-  a12=(a06*a09);
-  a07=(a07*a03);
-  a13=(a09*a11);
-  a02=CLIMB_F(cos)(a02);
-  a10=CLIMB_F(sin)(a10);
-  a14=(a02*a10);
-  a13=(a13+a14);
-  a13=(a07*a13);
-  a12=(a12-a13);
-  a08=(a08*a03);
-  a03=(a08*a09);
-  a12=(a12+a03);
-  a03=casadi_sq(a12);
-  a05=(a05-a03);
-  a03=(a04*a05);
-  a06=(a06*a02);
-  a11=(a02*a11);
-  a09=(a09*a10);
-  a11=(a11-a09);
-  a07=(a07*a11);
-  a06=(a06-a07);
   a08=(a08*a02);
   a06=(a06+a08);
-  a04=(a04*a06);
-  a04=(a06*a04);
-  a03=(a03-a04);
-  a05=(a05/a03);
-  a06=(a06*a12);
-  a06=(a06/a03);
-  a06=(a06*a00);
-  a00=(a05+a06);
-  a03=casadi_fmin(a01,a00);
-  if (res[0]!=0) res[0][2]=a03;
+  a08=arg[1][4];
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a06=(a06+a09);
+  a09=arg[1][2];
+  a10=casadi_sq(a09);
+  a10=(a10*a04);
+  a06=(a06+a10);
+  a10=-CLIMB_R(2.);
+  a10=(a10*a08);
+  a10=(a10*a09);
+  a10=(a10*a04);
+  a11=arg[1][10];
+  a12=arg[0][6];
+  a12=CLIMB_F(sin)(a12);
+  a11=(a11*a12);
+  a12=CLIMB_F(cos)(a11);
+  a10=(a10*a12);
+  a06=(a06+a10);
+  a06=(a05*a06);
+  a07=(a07*a02);
+  a02=arg[0][2];
+  a10=CLIMB_F(sin)(a02);
+  a13=(a07*a10);
+  a08=(a08*a04);
+  a14=(a10*a12);
+  a02=CLIMB_F(cos)(a02);
+  a11=CLIMB_F(sin)(a11);
+  a15=(a02*a11);
+  a14=(a14+a15);
+  a14=(a08*a14);
+  a13=(a13-a14);
+  a09=(a09*a04);
+  a04=(a09*a10);
+  a13=(a13+a04);
+  a04=casadi_sq(a13);
+  a06=(a06-a04);
+  a04=(a05*a06);
+  a07=(a07*a02);
+  a12=(a02*a12);
+  a10=(a10*a11);
+  a12=(a12-a10);
+  a08=(a08*a12);
+  a07=(a07-a08);
+  a09=(a09*a02);
+  a07=(a07+a09);
+  a05=(a05*a07);
+  a05=(a07*a05);
+  a04=(a04-a05);
+  a06=(a06/a04);
+  a07=(a07*a13);
+  a07=(a07/a04);
+  a07=(a07*a00);
+  a00=(a06+a07);
+  a04=casadi_fmin(a01,a00);
+  if (res[0]!=0) res[0][3]=a04;
   a00=(-a00);
   a00=casadi_fmin(a01,a00);
-  if (res[0]!=0) res[0][3]=a00;
-  a05=(a05-a06);
-  a06=casadi_fmin(a01,a05);
-  if (res[0]!=0) res[0][4]=a06;
-  a05=(-a05);
-  a01=casadi_fmin(a01,a05);
-  if (res[0]!=0) res[0][5]=a01;
+  a04=CLIMB_R(5.0000000000000000e-01);
+  a04=(a04-a03);
+  a13=casadi_fmin(a00,a04);
+  if (res[0]!=0) res[0][4]=a13;
+  a13=-CLIMB_R(5.0000000000000000e-01);
+  a13=(a13+a03);
+  a00=casadi_fmin(a00,a13);
+  if (res[0]!=0) res[0][5]=a00;
+  a06=(a06-a07);
+  a07=casadi_fmin(a01,a06);
+  if (res[0]!=0) res[0][6]=a07;
+  a06=(-a06);
+  a01=casadi_fmin(a01,a06);
+  a04=casadi_fmin(a01,a04);
+  if (res[0]!=0) res[0][7]=a04;
+  a01=casadi_fmin(a01,a13);
+  if (res[0]!=0) res[0][8]=a01;
   return 0;
 }
 
@@ -4532,7 +4829,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_enabled_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_pre:(p[12])->(c[24]) */
+/* dsac_e_stance_slip_pos_pre:(p[13])->(c[24]) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4727,7 +5024,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_pre_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_f:(x[8],pc[36])->(xdot[8]) */
+/* dsac_e_stance_slip_pos_f:(x[8],pc[37])->(xdot[8]) */
 static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4742,11 +5039,11 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][12];
+  a01=arg[1][13];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][13];
+  a05=arg[1][14];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -4759,18 +5056,18 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][14];
+  a11=arg[1][15];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][15];
-  a13=arg[1][16];
+  a12=arg[1][16];
+  a13=arg[1][17];
   a14=casadi_sq(a04);
   a13=(a13+a14);
   a13=CLIMB_F(sqrt)(a13);
   a14=(a12/a13);
   a15=(a04*a14);
-  a16=arg[1][18];
-  a17=arg[1][19];
+  a16=arg[1][19];
+  a17=arg[1][20];
   a17=(a17*a09);
   a16=(a16+a17);
   a17=(a04/a13);
@@ -4786,7 +5083,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a21=(a21-a22);
   a22=casadi_sq(a21);
   a20=(a20+a22);
-  a22=arg[1][20];
+  a22=arg[1][21];
   a20=(a20+a22);
   a22=(a14*a17);
   a23=casadi_sq(a22);
@@ -4887,24 +5184,24 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11*a19);
   a35=(a11*a02);
   a34=(a34-a35);
-  a35=arg[1][21];
+  a35=arg[1][22];
   a35=(a35*a08);
   a36=(a35*a10);
   a34=(a34+a36);
-  a36=arg[1][22];
+  a36=arg[1][23];
   a37=(a36*a25);
   a07=CLIMB_F(cos)(a07);
   a38=casadi_sq(a07);
   a37=(a37*a38);
   a34=(a34+a37);
-  a37=arg[1][23];
+  a37=arg[1][24];
   a37=(a37*a00);
   a37=(a37*a25);
   a37=(a37*a07);
   a34=(a34+a37);
   a04=(a04*a34);
   a24=(a24/a27);
-  a37=arg[1][24];
+  a37=arg[1][25];
   a01=(a01*a03);
   a37=(a37+a01);
   a33=(a33*a10);
@@ -4916,7 +5213,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a36=(a36*a38);
   a36=(a36*a10);
   a37=(a37-a36);
-  a36=arg[1][25];
+  a36=arg[1][26];
   a36=(a36*a00);
   a36=(a36*a07);
   a36=(a36*a10);
@@ -4924,29 +5221,29 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a24=(a24*a37);
   a04=(a04+a24);
   a16=(a16/a27);
-  a24=arg[1][26];
+  a24=arg[1][27];
   a24=(a24*a02);
-  a36=arg[1][27];
+  a36=arg[1][28];
   a36=(a36*a08);
   a24=(a24-a36);
-  a35=arg[1][28];
+  a35=arg[1][29];
   a35=(a35*a25);
   a24=(a24-a35);
-  a11=arg[1][29];
+  a11=arg[1][30];
   a11=(a11*a02);
   a24=(a24+a11);
-  a11=arg[1][30];
+  a11=arg[1][31];
   a11=(a11*a08);
   a24=(a24-a11);
-  a02=arg[1][31];
+  a02=arg[1][32];
   a02=(a02*a08);
   a02=(a02*a09);
   a24=(a24+a02);
-  a02=arg[1][32];
+  a02=arg[1][33];
   a02=(a02*a06);
   a02=(a02*a38);
   a24=(a24+a02);
-  a02=arg[1][33];
+  a02=arg[1][34];
   a02=(a02*a00);
   a02=(a02*a06);
   a02=(a02*a07);
@@ -4988,12 +5285,12 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a13;
   a13=arg[1][9];
   if (res[0]!=0) res[0][6]=a13;
-  a13=arg[1][34];
+  a13=arg[1][35];
   a14=(a13*a04);
   a14=(a14*a09);
   a09=arg[1][6];
   a09=(a09*a04);
-  a26=arg[1][17];
+  a26=arg[1][18];
   a26=(a26*a04);
   a09=(a09+a26);
   a09=(a09+a36);
@@ -5009,7 +5306,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a13=(a13*a19);
   a13=(a13*a06);
   a14=(a14-a13);
-  a13=arg[1][35];
+  a13=arg[1][36];
   a13=(a13*a07);
   a14=(a14*a13);
   if (res[0]!=0) res[0][7]=a14;
@@ -5103,7 +5400,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_f_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_jac:(x[7],p[12])->(df_dx[7x7]) */
+/* dsac_e_stance_slip_pos_jac:(x[7],p[13])->(df_dx[7x7]) */
 static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -6249,7 +6546,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_mass:(x[7],p[12])->(M[3x3]) */
+/* dsac_e_stance_slip_pos_mass:(x[7],p[13])->(M[3x3]) */
 static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -6408,7 +6705,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_mass_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_guards:(x[7],p[12])->(g[5]) */
+/* dsac_e_stance_slip_pos_guards:(x[7],p[13])->(g[5]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -6793,7 +7090,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_guards_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_fg:(x[8],pc[36])->(xdot[8],g[5]) */
+/* dsac_e_stance_slip_pos_fg:(x[8],pc[37])->(xdot[8],g[5]) */
 static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -6808,11 +7105,11 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a01=arg[0][5];
   if (res[0]!=0) res[0][2]=a01;
-  a02=arg[1][12];
+  a02=arg[1][13];
   a03=arg[0][2];
   a04=CLIMB_F(cos)(a03);
   a05=(a02*a04);
-  a06=arg[1][13];
+  a06=arg[1][14];
   a07=arg[1][10];
   a08=arg[0][6];
   a09=CLIMB_F(sin)(a08);
@@ -6825,18 +7122,18 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11-a12);
   a12=(a06*a11);
   a05=(a05-a12);
-  a12=arg[1][14];
+  a12=arg[1][15];
   a13=(a12*a04);
   a05=(a05+a13);
-  a13=arg[1][15];
-  a14=arg[1][16];
+  a13=arg[1][16];
+  a14=arg[1][17];
   a15=casadi_sq(a05);
   a14=(a14+a15);
   a14=CLIMB_F(sqrt)(a14);
   a15=(a13/a14);
   a16=(a05*a15);
-  a17=arg[1][18];
-  a18=arg[1][19];
+  a17=arg[1][19];
+  a18=arg[1][20];
   a18=(a18*a10);
   a17=(a17+a18);
   a18=(a05/a14);
@@ -6852,7 +7149,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a22=(a22-a23);
   a23=casadi_sq(a22);
   a21=(a21+a23);
-  a23=arg[1][20];
+  a23=arg[1][21];
   a21=(a21+a23);
   a23=(a15*a18);
   a24=casadi_sq(a23);
@@ -6953,24 +7250,24 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12*a20);
   a36=(a12*a03);
   a35=(a35-a36);
-  a36=arg[1][21];
+  a36=arg[1][22];
   a36=(a36*a09);
   a37=(a36*a11);
   a35=(a35+a37);
-  a37=arg[1][22];
+  a37=arg[1][23];
   a38=(a37*a26);
   a08=CLIMB_F(cos)(a08);
   a39=casadi_sq(a08);
   a38=(a38*a39);
   a35=(a35+a38);
-  a38=arg[1][23];
+  a38=arg[1][24];
   a38=(a38*a01);
   a38=(a38*a26);
   a38=(a38*a08);
   a35=(a35+a38);
   a05=(a05*a35);
   a25=(a25/a28);
-  a38=arg[1][24];
+  a38=arg[1][25];
   a02=(a02*a04);
   a38=(a38+a02);
   a34=(a34*a11);
@@ -6982,7 +7279,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37*a39);
   a37=(a37*a11);
   a38=(a38-a37);
-  a37=arg[1][25];
+  a37=arg[1][26];
   a37=(a37*a01);
   a37=(a37*a08);
   a37=(a37*a11);
@@ -6990,29 +7287,29 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(a25*a38);
   a05=(a05+a25);
   a17=(a17/a28);
-  a25=arg[1][26];
+  a25=arg[1][27];
   a25=(a25*a03);
-  a37=arg[1][27];
+  a37=arg[1][28];
   a37=(a37*a09);
   a25=(a25-a37);
-  a36=arg[1][28];
+  a36=arg[1][29];
   a36=(a36*a26);
   a25=(a25-a36);
-  a12=arg[1][29];
+  a12=arg[1][30];
   a12=(a12*a03);
   a25=(a25+a12);
-  a12=arg[1][30];
+  a12=arg[1][31];
   a12=(a12*a09);
   a25=(a25-a12);
-  a03=arg[1][31];
+  a03=arg[1][32];
   a03=(a03*a09);
   a03=(a03*a10);
   a25=(a25+a03);
-  a03=arg[1][32];
+  a03=arg[1][33];
   a03=(a03*a07);
   a03=(a03*a39);
   a25=(a25+a03);
-  a03=arg[1][33];
+  a03=arg[1][34];
   a03=(a03*a01);
   a03=(a03*a07);
   a03=(a03*a08);
@@ -7054,12 +7351,12 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a14;
   a14=arg[1][9];
   if (res[0]!=0) res[0][6]=a14;
-  a14=arg[1][34];
+  a14=arg[1][35];
   a15=(a14*a05);
   a15=(a15*a10);
   a10=arg[1][6];
   a10=(a10*a05);
-  a21=arg[1][17];
+  a21=arg[1][18];
   a21=(a21*a05);
   a10=(a10+a21);
   a10=(a10+a37);
@@ -7075,7 +7372,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14*a20);
   a14=(a14*a07);
   a15=(a15-a14);
-  a14=arg[1][35];
+  a14=arg[1][36];
   a14=(a14*a08);
   a15=(a15*a14);
   if (res[0]!=0) res[0][7]=a15;
@@ -7176,7 +7473,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_fg_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_rates:(x[7],xdot[7],p[12])->(dg_dt[5]) */
+/* dsac_e_stance_slip_pos_rates:(x[7],xdot[7],p[13])->(dg_dt[5]) */
 static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -7958,7 +8255,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_rates_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_times:(p[12])->(ts_tmax[2]) */
+/* dsac_e_stance_slip_pos_times:(p[13])->(ts_tmax[2]) */
 static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8058,7 +8355,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_times_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_contact:(x[7],p[12])->(nt[2]) */
+/* dsac_e_stance_slip_pos_contact:(x[7],p[13])->(nt[2]) */
 static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8441,7 +8738,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_contact_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_enabled:(x[7],p[12])->(enabled[5]) */
+/* dsac_e_stance_slip_pos_enabled:(x[7],p[13])->(enabled[5]) */
 static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8842,7 +9139,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_enabled_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_pre:(p[12])->(c[24]) */
+/* dsac_e_stance_slip_neg_pre:(p[13])->(c[24]) */
 static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -9037,7 +9334,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_pre_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_f:(x[8],pc[36])->(xdot[8]) */
+/* dsac_e_stance_slip_neg_f:(x[8],pc[37])->(xdot[8]) */
 static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -9052,11 +9349,11 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][12];
+  a01=arg[1][13];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][13];
+  a05=arg[1][14];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -9069,18 +9366,18 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][14];
+  a11=arg[1][15];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][15];
-  a13=arg[1][16];
+  a12=arg[1][16];
+  a13=arg[1][17];
   a14=casadi_sq(a04);
   a13=(a13+a14);
   a13=CLIMB_F(sqrt)(a13);
   a14=(a12/a13);
   a15=(a04*a14);
-  a16=arg[1][18];
-  a17=arg[1][19];
+  a16=arg[1][19];
+  a17=arg[1][20];
   a17=(a17*a09);
   a16=(a16+a17);
   a17=(a04/a13);
@@ -9096,7 +9393,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a21=(a21-a22);
   a22=casadi_sq(a21);
   a20=(a20+a22);
-  a22=arg[1][20];
+  a22=arg[1][21];
   a20=(a20+a22);
   a22=(a14*a17);
   a23=casadi_sq(a22);
@@ -9197,24 +9494,24 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11*a19);
   a35=(a11*a02);
   a34=(a34-a35);
-  a35=arg[1][21];
+  a35=arg[1][22];
   a35=(a35*a08);
   a36=(a35*a10);
   a34=(a34+a36);
-  a36=arg[1][22];
+  a36=arg[1][23];
   a37=(a36*a25);
   a07=CLIMB_F(cos)(a07);
   a38=casadi_sq(a07);
   a37=(a37*a38);
   a34=(a34+a37);
-  a37=arg[1][23];
+  a37=arg[1][24];
   a37=(a37*a00);
   a37=(a37*a25);
   a37=(a37*a07);
   a34=(a34+a37);
   a04=(a04*a34);
   a24=(a24/a27);
-  a37=arg[1][24];
+  a37=arg[1][25];
   a01=(a01*a03);
   a37=(a37+a01);
   a33=(a33*a10);
@@ -9226,7 +9523,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a36=(a36*a38);
   a36=(a36*a10);
   a37=(a37-a36);
-  a36=arg[1][25];
+  a36=arg[1][26];
   a36=(a36*a00);
   a36=(a36*a07);
   a36=(a36*a10);
@@ -9234,29 +9531,29 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a24=(a24*a37);
   a04=(a04+a24);
   a16=(a16/a27);
-  a24=arg[1][26];
+  a24=arg[1][27];
   a24=(a24*a02);
-  a36=arg[1][27];
+  a36=arg[1][28];
   a36=(a36*a08);
   a24=(a24-a36);
-  a35=arg[1][28];
+  a35=arg[1][29];
   a35=(a35*a25);
   a24=(a24-a35);
-  a11=arg[1][29];
+  a11=arg[1][30];
   a11=(a11*a02);
   a24=(a24+a11);
-  a11=arg[1][30];
+  a11=arg[1][31];
   a11=(a11*a08);
   a24=(a24-a11);
-  a02=arg[1][31];
+  a02=arg[1][32];
   a02=(a02*a08);
   a02=(a02*a09);
   a24=(a24+a02);
-  a02=arg[1][32];
+  a02=arg[1][33];
   a02=(a02*a06);
   a02=(a02*a38);
   a24=(a24+a02);
-  a02=arg[1][33];
+  a02=arg[1][34];
   a02=(a02*a00);
   a02=(a02*a06);
   a02=(a02*a07);
@@ -9298,12 +9595,12 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a13;
   a13=arg[1][9];
   if (res[0]!=0) res[0][6]=a13;
-  a13=arg[1][34];
+  a13=arg[1][35];
   a14=(a13*a04);
   a14=(a14*a09);
   a09=arg[1][6];
   a09=(a09*a04);
-  a22=arg[1][17];
+  a22=arg[1][18];
   a22=(a22*a04);
   a09=(a09+a22);
   a09=(a09+a36);
@@ -9319,7 +9616,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a13=(a13*a19);
   a13=(a13*a06);
   a14=(a14-a13);
-  a13=arg[1][35];
+  a13=arg[1][36];
   a13=(a13*a07);
   a14=(a14*a13);
   if (res[0]!=0) res[0][7]=a14;
@@ -9413,7 +9710,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_f_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_jac:(x[7],p[12])->(df_dx[7x7]) */
+/* dsac_e_stance_slip_neg_jac:(x[7],p[13])->(df_dx[7x7]) */
 static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -10559,7 +10856,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_mass:(x[7],p[12])->(M[3x3]) */
+/* dsac_e_stance_slip_neg_mass:(x[7],p[13])->(M[3x3]) */
 static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -10718,7 +11015,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_mass_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_guards:(x[7],p[12])->(g[5]) */
+/* dsac_e_stance_slip_neg_guards:(x[7],p[13])->(g[5]) */
 static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -11103,7 +11400,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_guards_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_fg:(x[8],pc[36])->(xdot[8],g[5]) */
+/* dsac_e_stance_slip_neg_fg:(x[8],pc[37])->(xdot[8],g[5]) */
 static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -11118,11 +11415,11 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a01=arg[0][5];
   if (res[0]!=0) res[0][2]=a01;
-  a02=arg[1][12];
+  a02=arg[1][13];
   a03=arg[0][2];
   a04=CLIMB_F(cos)(a03);
   a05=(a02*a04);
-  a06=arg[1][13];
+  a06=arg[1][14];
   a07=arg[1][10];
   a08=arg[0][6];
   a09=CLIMB_F(sin)(a08);
@@ -11135,18 +11432,18 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11-a12);
   a12=(a06*a11);
   a05=(a05-a12);
-  a12=arg[1][14];
+  a12=arg[1][15];
   a13=(a12*a04);
   a05=(a05+a13);
-  a13=arg[1][15];
-  a14=arg[1][16];
+  a13=arg[1][16];
+  a14=arg[1][17];
   a15=casadi_sq(a05);
   a14=(a14+a15);
   a14=CLIMB_F(sqrt)(a14);
   a15=(a13/a14);
   a16=(a05*a15);
-  a17=arg[1][18];
-  a18=arg[1][19];
+  a17=arg[1][19];
+  a18=arg[1][20];
   a18=(a18*a10);
   a17=(a17+a18);
   a18=(a05/a14);
@@ -11162,7 +11459,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a22=(a22-a23);
   a23=casadi_sq(a22);
   a21=(a21+a23);
-  a23=arg[1][20];
+  a23=arg[1][21];
   a21=(a21+a23);
   a23=(a15*a18);
   a24=casadi_sq(a23);
@@ -11263,24 +11560,24 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12*a20);
   a36=(a12*a03);
   a35=(a35-a36);
-  a36=arg[1][21];
+  a36=arg[1][22];
   a36=(a36*a09);
   a37=(a36*a11);
   a35=(a35+a37);
-  a37=arg[1][22];
+  a37=arg[1][23];
   a38=(a37*a26);
   a08=CLIMB_F(cos)(a08);
   a39=casadi_sq(a08);
   a38=(a38*a39);
   a35=(a35+a38);
-  a38=arg[1][23];
+  a38=arg[1][24];
   a38=(a38*a01);
   a38=(a38*a26);
   a38=(a38*a08);
   a35=(a35+a38);
   a05=(a05*a35);
   a25=(a25/a28);
-  a38=arg[1][24];
+  a38=arg[1][25];
   a02=(a02*a04);
   a38=(a38+a02);
   a34=(a34*a11);
@@ -11292,7 +11589,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37*a39);
   a37=(a37*a11);
   a38=(a38-a37);
-  a37=arg[1][25];
+  a37=arg[1][26];
   a37=(a37*a01);
   a37=(a37*a08);
   a37=(a37*a11);
@@ -11300,29 +11597,29 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(a25*a38);
   a05=(a05+a25);
   a17=(a17/a28);
-  a25=arg[1][26];
+  a25=arg[1][27];
   a25=(a25*a03);
-  a37=arg[1][27];
+  a37=arg[1][28];
   a37=(a37*a09);
   a25=(a25-a37);
-  a36=arg[1][28];
+  a36=arg[1][29];
   a36=(a36*a26);
   a25=(a25-a36);
-  a12=arg[1][29];
+  a12=arg[1][30];
   a12=(a12*a03);
   a25=(a25+a12);
-  a12=arg[1][30];
+  a12=arg[1][31];
   a12=(a12*a09);
   a25=(a25-a12);
-  a03=arg[1][31];
+  a03=arg[1][32];
   a03=(a03*a09);
   a03=(a03*a10);
   a25=(a25+a03);
-  a03=arg[1][32];
+  a03=arg[1][33];
   a03=(a03*a07);
   a03=(a03*a39);
   a25=(a25+a03);
-  a03=arg[1][33];
+  a03=arg[1][34];
   a03=(a03*a01);
   a03=(a03*a07);
   a03=(a03*a08);
@@ -11364,12 +11661,12 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a14;
   a14=arg[1][9];
   if (res[0]!=0) res[0][6]=a14;
-  a14=arg[1][34];
+  a14=arg[1][35];
   a15=(a14*a05);
   a15=(a15*a10);
   a10=arg[1][6];
   a10=(a10*a05);
-  a21=arg[1][17];
+  a21=arg[1][18];
   a21=(a21*a05);
   a10=(a10+a21);
   a10=(a10+a37);
@@ -11385,7 +11682,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14*a20);
   a14=(a14*a07);
   a15=(a15-a14);
-  a14=arg[1][35];
+  a14=arg[1][36];
   a14=(a14*a08);
   a15=(a15*a14);
   if (res[0]!=0) res[0][7]=a15;
@@ -11486,7 +11783,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_fg_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_rates:(x[7],xdot[7],p[12])->(dg_dt[5]) */
+/* dsac_e_stance_slip_neg_rates:(x[7],xdot[7],p[13])->(dg_dt[5]) */
 static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -12268,7 +12565,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_rates_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_times:(p[12])->(ts_tmax[2]) */
+/* dsac_e_stance_slip_neg_times:(p[13])->(ts_tmax[2]) */
 static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -12368,7 +12665,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_times_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_contact:(x[7],p[12])->(nt[2]) */
+/* dsac_e_stance_slip_neg_contact:(x[7],p[13])->(nt[2]) */
 static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -12750,7 +13047,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_contact_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_enabled:(x[7],p[12])->(enabled[5]) */
+/* dsac_e_stance_slip_neg_enabled:(x[7],p[13])->(enabled[5]) */
 static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -13150,7 +13447,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_enabled_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_e_guard_fall_back_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_fall_back_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -13256,7 +13553,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_guard_impact_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_impact_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -13362,7 +13659,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_e_reset_impact:(x[7],p[12])->(x_plus[7]) */
+/* dsac_e_reset_impact:(x[7],p[13])->(x_plus[7]) */
 static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -13549,7 +13846,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_reset_impact_jac:(x[7],p[12])->(dR_dx[7x7]) */
+/* dsac_e_reset_impact_jac:(x[7],p[13])->(dR_dx[7x7]) */
 static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -13825,7 +14122,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_e_guard_impact_pulls_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_impact_pulls_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -13931,7 +14228,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_e_guard_impact_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_impact_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -14037,7 +14334,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_e_reset_impact_slip_neg:(x[7],p[12])->(x_plus[7]) */
+/* dsac_e_reset_impact_slip_neg:(x[7],p[13])->(x_plus[7]) */
 static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -14358,7 +14655,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_reset_impact_slip_neg_jac:(x[7],p[12])->(dR_dx[7x7]) */
+/* dsac_e_reset_impact_slip_neg_jac:(x[7],p[13])->(dR_dx[7x7]) */
 static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -15399,7 +15696,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_e_guard_impact_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_impact_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -15505,7 +15802,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_e_reset_impact_slip_pos:(x[7],p[12])->(x_plus[7]) */
+/* dsac_e_reset_impact_slip_pos:(x[7],p[13])->(x_plus[7]) */
 static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -15826,7 +16123,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_reset_impact_slip_pos_jac:(x[7],p[12])->(dR_dx[7x7]) */
+/* dsac_e_reset_impact_slip_pos_jac:(x[7],p[13])->(dR_dx[7x7]) */
 static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -16867,7 +17164,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_e_guard_motor_phase_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_motor_phase_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -16973,7 +17270,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_reset_motor_phase:(x[7],p[12])->(x_plus[7]) */
+/* dsac_e_reset_motor_phase:(x[7],p[13])->(x_plus[7]) */
 static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -17083,7 +17380,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_jac:(x[7],p[12])->(dR_dx[7x7]) */
+/* dsac_e_reset_motor_phase_jac:(x[7],p[13])->(dR_dx[7x7]) */
 static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -17231,7 +17528,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_guard_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_motor_phase_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -17337,7 +17634,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac_work_bytes
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
+/* dsac_e_reset_motor_phase_stance_slip_neg:(x[7],p[13])->(x_plus[7]) */
 static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -17447,7 +17744,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dR_dx[7x7]) */
+/* dsac_e_reset_motor_phase_stance_slip_neg_jac:(x[7],p[13])->(dR_dx[7x7]) */
 static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -17595,7 +17892,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac_work_bytes
   return 0;
 }
 
-/* dsac_e_guard_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_motor_phase_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -17701,7 +17998,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac_work_bytes
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
+/* dsac_e_reset_motor_phase_stance_slip_pos:(x[7],p[13])->(x_plus[7]) */
 static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -17811,7 +18108,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dR_dx[7x7]) */
+/* dsac_e_reset_motor_phase_stance_slip_pos_jac:(x[7],p[13])->(dR_dx[7x7]) */
 static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -17959,7 +18256,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac_work_bytes
   return 0;
 }
 
-/* dsac_e_guard_release_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_release_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -18249,7 +18546,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_reset_release:(x[7],p[12])->(x_plus[7]) */
+/* dsac_e_reset_release:(x[7],p[13])->(x_plus[7]) */
 static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -18359,7 +18656,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_reset_release_jac:(x[7],p[12])->(dR_dx[7x7]) */
+/* dsac_e_reset_release_jac:(x[7],p[13])->(dR_dx[7x7]) */
 static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -18507,7 +18804,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_guard_release_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_release_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -19280,7 +19577,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_reset_release_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
+/* dsac_e_reset_release_stance_slip_neg:(x[7],p[13])->(x_plus[7]) */
 static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -19593,7 +19890,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_work_bytes(casadi_
   return 0;
 }
 
-/* dsac_e_reset_release_stance_slip_neg_jac:(x[7],p[12])->(dR_dx[7x7]) */
+/* dsac_e_reset_release_stance_slip_neg_jac:(x[7],p[13])->(dR_dx[7x7]) */
 static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -20621,7 +20918,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_guard_release_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_release_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -21394,7 +21691,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_reset_release_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
+/* dsac_e_reset_release_stance_slip_pos:(x[7],p[13])->(x_plus[7]) */
 static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -21707,7 +22004,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_work_bytes(casadi_
   return 0;
 }
 
-/* dsac_e_reset_release_stance_slip_pos_jac:(x[7],p[12])->(dR_dx[7x7]) */
+/* dsac_e_reset_release_stance_slip_pos_jac:(x[7],p[13])->(dR_dx[7x7]) */
 static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -22735,7 +23032,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_begins_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_stance_painleve_flight_consistent_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -22744,7 +23041,8 @@ static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61;
   a00=CLIMB_R(0.);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
@@ -22753,282 +23051,387 @@ static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=arg[1][2];
   a04=arg[1][1];
   a05=(a03*a04);
-  a06=arg[0][5];
-  a07=casadi_sq(a06);
-  a08=(a05*a07);
-  a09=arg[1][3];
-  a10=arg[1][8];
-  a11=(a09*a10);
-  a12=arg[1][0];
-  a11=(a11*a12);
+  a06=arg[1][3];
+  a07=arg[1][8];
+  a08=(a06*a07);
+  a09=arg[1][0];
+  a08=(a08*a09);
   a01=CLIMB_F(sin)(a01);
-  a13=(a11*a01);
-  a14=arg[1][10];
-  a15=arg[1][6];
-  a16=(a14*a15);
-  a17=arg[1][9];
-  a18=casadi_sq(a17);
-  a16=(a16*a18);
-  a19=arg[0][6];
-  a20=CLIMB_F(sin)(a19);
-  a21=(a16*a20);
-  a13=(a13-a21);
-  a21=arg[1][4];
-  a22=(a21*a10);
-  a22=(a22*a04);
-  a23=(a14*a20);
-  a24=CLIMB_F(cos)(a23);
-  a25=(a01*a24);
-  a23=CLIMB_F(sin)(a23);
-  a26=(a02*a23);
-  a25=(a25+a26);
-  a26=(a22*a25);
-  a13=(a13-a26);
-  a10=(a10*a03);
-  a10=(a10*a04);
-  a26=(a10*a01);
-  a13=(a13+a26);
-  a26=casadi_sq(a21);
-  a27=(a14*a26);
-  a27=(a27*a04);
-  a27=(a27*a18);
-  a28=(a27*a20);
-  a13=(a13-a28);
-  a28=(a14*a21);
-  a29=(a28*a03);
-  a29=(a29*a04);
-  a29=(a29*a18);
-  a30=(a29*a20);
-  a31=(a30*a24);
-  a13=(a13+a31);
-  a31=casadi_sq(a14);
-  a31=(a31*a21);
-  a32=(a31*a03);
-  a32=(a32*a04);
-  a32=(a32*a18);
-  a33=(a32*a23);
-  a19=CLIMB_F(cos)(a19);
-  a34=casadi_sq(a19);
-  a35=(a33*a34);
-  a13=(a13+a35);
-  a35=CLIMB_R(2.);
-  a35=(a35*a14);
-  a35=(a35*a21);
-  a36=(a35*a03);
-  a36=(a36*a04);
-  a36=(a36*a17);
-  a37=(a36*a06);
-  a38=(a37*a23);
-  a39=(a38*a19);
-  a13=(a13+a39);
-  a39=arg[1][5];
-  a39=(a39+a15);
-  a15=casadi_sq(a09);
-  a15=(a15*a12);
-  a39=(a39+a15);
-  a26=(a26*a04);
-  a39=(a39+a26);
-  a26=casadi_sq(a03);
-  a26=(a26*a04);
-  a39=(a39+a26);
-  a26=-CLIMB_R(2.);
-  a15=(a26*a21);
-  a15=(a15*a03);
-  a15=(a15*a04);
-  a03=(a15*a24);
-  a39=(a39+a03);
-  a13=(a13/a39);
-  a03=arg[1][11];
-  a40=(a13/a03);
-  a41=(a05*a40);
-  a09=(a09*a12);
-  a12=(a09*a40);
-  a41=(a41+a12);
-  a41=(a08-a41);
-  a12=(a09*a07);
-  a41=(a41+a12);
-  a42=(a09*a02);
-  a43=(a21*a04);
-  a44=(a02*a24);
-  a45=(a01*a23);
-  a44=(a44-a45);
-  a45=(a43*a44);
-  a42=(a42-a45);
-  a45=(a05*a02);
-  a42=(a42+a45);
-  a45=(a09*a01);
-  a46=(a43*a25);
-  a47=(a45-a46);
-  a48=(a05*a01);
-  a47=(a47+a48);
-  a47=(a47/a03);
-  a42=(a42-a47);
-  a47=(a42/a39);
-  a10=(a10*a47);
-  a41=(a41+a10);
-  a11=(a11*a47);
-  a41=(a41+a11);
-  a41=(a02*a41);
-  a28=(a28*a04);
-  a28=(a28*a18);
-  a11=(a28*a20);
-  a10=(a11/a03);
-  a40=(a43*a40);
-  a10=(a10+a40);
-  a35=(a35*a04);
-  a35=(a35*a17);
-  a40=(a35*a06);
-  a49=(a40*a19);
-  a10=(a10-a49);
-  a31=(a31*a04);
-  a31=(a31*a18);
-  a18=(a31*a34);
+  a10=(a08*a01);
+  a11=arg[1][10];
+  a12=arg[1][6];
+  a13=(a11*a12);
+  a14=arg[1][9];
+  a15=casadi_sq(a14);
+  a13=(a13*a15);
+  a16=arg[0][6];
+  a17=CLIMB_F(sin)(a16);
+  a18=(a13*a17);
   a10=(a10-a18);
-  a07=(a43*a07);
-  a10=(a10-a07);
-  a22=(a22*a47);
-  a10=(a10-a22);
-  a10=(a44*a10);
-  a26=(a26*a14);
-  a26=(a26*a21);
+  a18=arg[1][4];
+  a19=(a18*a07);
+  a19=(a19*a04);
+  a20=(a11*a17);
+  a21=CLIMB_F(cos)(a20);
+  a22=(a01*a21);
+  a20=CLIMB_F(sin)(a20);
+  a23=(a02*a20);
+  a22=(a22+a23);
+  a23=(a19*a22);
+  a10=(a10-a23);
+  a23=(a07*a03);
+  a23=(a23*a04);
+  a24=(a23*a01);
+  a10=(a10+a24);
+  a24=casadi_sq(a18);
+  a25=(a11*a24);
+  a25=(a25*a04);
+  a25=(a25*a15);
+  a26=(a25*a17);
+  a10=(a10-a26);
+  a26=(a11*a18);
+  a27=(a26*a03);
+  a27=(a27*a04);
+  a27=(a27*a15);
+  a28=(a27*a17);
+  a29=(a28*a21);
+  a10=(a10+a29);
+  a29=casadi_sq(a11);
+  a29=(a29*a18);
+  a30=(a29*a03);
+  a30=(a30*a04);
+  a30=(a30*a15);
+  a31=(a30*a20);
+  a16=CLIMB_F(cos)(a16);
+  a32=casadi_sq(a16);
+  a33=(a31*a32);
+  a10=(a10+a33);
+  a33=CLIMB_R(2.);
+  a33=(a33*a11);
+  a33=(a33*a18);
+  a34=(a33*a03);
+  a34=(a34*a04);
+  a34=(a34*a14);
+  a35=arg[0][5];
+  a36=(a34*a35);
+  a37=(a36*a20);
+  a38=(a37*a16);
+  a10=(a10+a38);
+  a38=arg[1][5];
+  a38=(a38+a12);
+  a12=casadi_sq(a06);
+  a12=(a12*a09);
+  a38=(a38+a12);
+  a24=(a24*a04);
+  a38=(a38+a24);
+  a24=casadi_sq(a03);
+  a24=(a24*a04);
+  a38=(a38+a24);
+  a24=-CLIMB_R(2.);
+  a12=(a24*a18);
+  a12=(a12*a03);
+  a12=(a12*a04);
+  a03=(a12*a21);
+  a38=(a38+a03);
+  a10=(a10/a38);
+  a03=CLIMB_R(5.0000000000000000e-01);
+  a39=(a09+a04);
+  a40=(a39*a38);
+  a06=(a06*a09);
+  a41=(a06*a01);
+  a42=(a18*a04);
+  a43=(a42*a22);
+  a41=(a41-a43);
+  a43=(a05*a01);
+  a41=(a41+a43);
+  a43=casadi_sq(a41);
+  a40=(a40-a43);
+  a43=(a39*a40);
+  a44=(a06*a02);
+  a45=(a02*a21);
+  a46=(a01*a20);
+  a45=(a45-a46);
+  a46=(a42*a45);
+  a44=(a44-a46);
+  a46=(a05*a02);
+  a44=(a44+a46);
+  a46=(a39*a44);
+  a47=(a44*a46);
+  a43=(a43-a47);
+  a40=(a40/a43);
+  a47=(a44*a41);
+  a47=(a47/a43);
+  a48=arg[1][11];
+  a49=(a47*a48);
+  a50=(a40+a49);
+  a50=(a03*a50);
+  a51=-CLIMB_R(5.0000000000000000e-01);
+  a49=(a40-a49);
+  a52=(a51*a49);
+  a52=(a50+a52);
+  a52=(a52/a48);
+  a53=(a10*a52);
+  a54=(a41*a10);
+  a09=(a07*a09);
+  a07=(a07*a04);
+  a09=(a09+a07);
+  a07=casadi_sq(a35);
+  a55=(a06*a07);
+  a56=(a55*a02);
+  a09=(a09+a56);
+  a56=(a42*a07);
+  a57=(a56*a45);
+  a09=(a09-a57);
+  a07=(a05*a07);
+  a57=(a07*a02);
+  a09=(a09+a57);
   a26=(a26*a04);
-  a26=(a26*a17);
-  a17=(a26*a06);
-  a04=(a17*a19);
-  a04=(a04/a03);
-  a18=(a18/a03);
-  a04=(a04-a18);
-  a07=(a07/a03);
-  a04=(a04-a07);
-  a04=(a04-a11);
-  a11=(a43*a13);
-  a04=(a04-a11);
-  a04=(a25*a04);
-  a10=(a10-a04);
-  a41=(a41+a10);
-  a08=(a08/a03);
-  a12=(a12/a03);
-  a08=(a08+a12);
-  a12=(a05*a13);
-  a08=(a08+a12);
-  a12=(a09*a13);
-  a08=(a08+a12);
-  a01=(a01*a08);
-  a41=(a41-a01);
-  if (res[0]!=0) res[0][2]=a41;
+  a26=(a26*a15);
+  a57=(a26*a17);
+  a58=(a57*a22);
+  a09=(a09+a58);
+  a29=(a29*a04);
+  a29=(a29*a15);
+  a15=(a29*a32);
+  a58=(a15*a45);
+  a09=(a09-a58);
+  a24=(a24*a11);
+  a24=(a24*a18);
+  a24=(a24*a04);
+  a24=(a24*a14);
+  a18=(a24*a35);
+  a58=(a18*a16);
+  a59=(a58*a45);
+  a09=(a09+a59);
+  a54=(a54-a09);
+  a54=(a54/a48);
+  a09=(a44*a10);
+  a59=(a56*a22);
+  a60=(a55*a01);
+  a59=(a59-a60);
+  a60=(a07*a01);
+  a59=(a59-a60);
+  a60=(a57*a45);
+  a59=(a59+a60);
+  a60=(a29*a22);
+  a61=(a60*a32);
+  a59=(a59+a61);
+  a33=(a33*a04);
+  a33=(a33*a14);
+  a14=(a33*a35);
+  a04=(a14*a22);
+  a61=(a04*a16);
+  a59=(a59+a61);
+  a09=(a09-a59);
+  a59=(a54+a09);
+  a59=(a03*a59);
+  a61=(a48*a59);
+  a51=(a51*a54);
+  a09=(a03*a09);
+  a51=(a51+a09);
+  a48=(a48*a51);
+  a61=(a61-a48);
+  a48=(a61/a43);
+  a09=(a44*a48);
+  a53=(a53+a09);
+  a09=(a41+a41);
+  a47=(a47/a43);
+  a47=(a47*a61);
+  a40=(a40/a43);
+  a51=(a51+a59);
+  a40=(a40*a51);
+  a47=(a47+a40);
+  a40=(a39*a47);
+  a59=(a09*a40);
+  a53=(a53+a59);
+  a51=(a51/a43);
+  a09=(a09*a51);
+  a53=(a53-a09);
+  a09=(a05*a53);
+  a43=(a06*a53);
+  a09=(a09+a43);
+  a03=(a03*a49);
+  a50=(a50+a03);
+  a03=(a07*a50);
+  a09=(a09+a03);
+  a03=(a55*a50);
+  a09=(a09+a03);
+  a03=(a41*a52);
+  a49=(a44*a50);
+  a03=(a03+a49);
+  a49=(a03/a38);
+  a23=(a23*a49);
+  a09=(a09+a23);
+  a08=(a08*a49);
+  a09=(a09+a08);
+  a09=(a02*a09);
+  a08=(a57*a52);
+  a53=(a42*a53);
+  a08=(a08+a53);
+  a53=(a16*a50);
+  a14=(a14*a53);
+  a08=(a08+a14);
+  a14=(a32*a50);
+  a14=(a29*a14);
+  a08=(a08+a14);
+  a14=(a56*a50);
+  a08=(a08+a14);
+  a19=(a19*a49);
+  a08=(a08+a19);
+  a08=(a45*a08);
+  a15=(a15*a52);
+  a58=(a58*a52);
+  a15=(a15-a58);
+  a56=(a56*a52);
+  a15=(a15+a56);
+  a57=(a57*a50);
+  a15=(a15-a57);
+  a41=(a41*a48);
+  a46=(a46*a47);
+  a41=(a41+a46);
+  a44=(a44*a47);
+  a44=(a39*a44);
+  a41=(a41+a44);
+  a44=(a10*a50);
+  a41=(a41+a44);
+  a44=(a42*a41);
+  a15=(a15-a44);
+  a15=(a22*a15);
+  a08=(a08+a15);
+  a09=(a09-a08);
+  a15=(a05*a41);
+  a07=(a07*a52);
+  a55=(a55*a52);
+  a07=(a07+a55);
+  a15=(a15-a07);
+  a41=(a06*a41);
+  a15=(a15+a41);
+  a15=(a01*a15);
+  a09=(a09-a15);
+  if (res[0]!=0) res[0][2]=a09;
   if (res[0]!=0) res[0][3]=a00;
   if (res[0]!=0) res[0][4]=a00;
-  a00=(a44/a03);
-  a41=(a19*a00);
-  a26=(a26*a41);
-  a41=(a25*a19);
-  a35=(a35*a41);
-  a26=(a26-a35);
-  a06=(a06+a06);
-  a02=(a02/a03);
-  a05=(a05*a02);
-  a43=(a43*a00);
-  a05=(a05-a43);
-  a09=(a09*a02);
-  a05=(a05+a09);
-  a05=(a05+a48);
-  a05=(a05+a45);
-  a05=(a05-a46);
-  a06=(a06*a05);
-  a26=(a26+a06);
-  a06=(a19*a47);
-  a05=(a23*a06);
-  a36=(a36*a05);
-  a26=(a26+a36);
-  if (res[0]!=0) res[0][5]=a26;
-  a03=(a25/a03);
-  a03=(a28*a03);
-  a28=(a28*a44);
-  a03=(a03-a28);
-  a28=(a24*a47);
-  a29=(a29*a28);
-  a03=(a03+a29);
-  a27=(a27*a47);
-  a03=(a03-a27);
-  a16=(a16*a47);
-  a03=(a03-a16);
-  a37=(a37*a06);
-  a34=(a34*a47);
-  a32=(a32*a34);
-  a37=(a37+a32);
-  a24=(a24*a37);
-  a30=(a30*a47);
-  a13=(a13/a39);
-  a13=(a13*a42);
-  a15=(a15*a13);
-  a30=(a30-a15);
-  a23=(a23*a30);
-  a24=(a24-a23);
-  a24=(a24+a10);
-  a14=(a14*a24);
-  a03=(a03+a14);
-  a03=(a19*a03);
-  a17=(a17*a00);
-  a40=(a40*a25);
-  a17=(a17-a40);
-  a38=(a38*a47);
-  a17=(a17+a38);
-  a19=(a19+a19);
-  a33=(a33*a47);
-  a00=(a31*a00);
-  a31=(a31*a25);
-  a00=(a00+a31);
-  a33=(a33-a00);
-  a19=(a19*a33);
-  a17=(a17+a19);
-  a20=(a20*a17);
-  a03=(a03-a20);
-  if (res[0]!=0) res[0][6]=a03;
+  a35=(a35+a35);
+  a00=(a45*a52);
+  a09=(a42*a00);
+  a02=(a02*a52);
+  a15=(a05*a02);
+  a09=(a09-a15);
+  a02=(a06*a02);
+  a09=(a09-a02);
+  a01=(a01*a50);
+  a05=(a05*a01);
+  a09=(a09+a05);
+  a06=(a06*a01);
+  a09=(a09+a06);
+  a06=(a22*a50);
+  a42=(a42*a06);
+  a09=(a09-a42);
+  a35=(a35*a09);
+  a09=(a16*a00);
+  a24=(a24*a09);
+  a53=(a22*a53);
+  a33=(a33*a53);
+  a24=(a24+a33);
+  a35=(a35-a24);
+  a24=(a16*a49);
+  a33=(a20*a24);
+  a34=(a34*a33);
+  a35=(a35+a34);
+  if (res[0]!=0) res[0][5]=a35;
+  a35=(a21*a49);
+  a27=(a27*a35);
+  a22=(a22*a52);
+  a22=(a26*a22);
+  a45=(a45*a50);
+  a26=(a26*a45);
+  a22=(a22+a26);
+  a27=(a27-a22);
+  a25=(a25*a49);
+  a27=(a27-a25);
+  a13=(a13*a49);
+  a27=(a27-a13);
+  a36=(a36*a24);
+  a32=(a32*a49);
+  a30=(a30*a32);
+  a36=(a36+a30);
+  a21=(a21*a36);
+  a51=(a39*a51);
+  a39=(a39*a40);
+  a51=(a51-a39);
+  a10=(a10/a38);
+  a10=(a10*a03);
+  a51=(a51-a10);
+  a12=(a12*a51);
+  a28=(a28*a49);
+  a12=(a12+a28);
+  a20=(a20*a12);
+  a21=(a21-a20);
+  a21=(a21-a08);
+  a11=(a11*a21);
+  a27=(a27+a11);
+  a27=(a16*a27);
+  a37=(a37*a49);
+  a18=(a18*a00);
+  a04=(a04*a50);
+  a18=(a18+a04);
+  a37=(a37-a18);
+  a16=(a16+a16);
+  a29=(a29*a00);
+  a60=(a60*a50);
+  a29=(a29-a60);
+  a31=(a31*a49);
+  a29=(a29+a31);
+  a16=(a16*a29);
+  a37=(a37+a16);
+  a17=(a17*a37);
+  a27=(a27-a17);
+  if (res[0]!=0) res[0][6]=a27;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f68(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_painleve_flight_consistent_jac_alloc_mem(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_init_mem(int mem) {
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_painleve_flight_consistent_jac_init_mem(int mem) {
   (void)mem;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_begins_jac_free_mem(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_painleve_flight_consistent_jac_free_mem(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_checkout(void) {
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_painleve_flight_consistent_jac_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_begins_jac_release(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_painleve_flight_consistent_jac_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_begins_jac_incref(void) {
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_painleve_flight_consistent_jac_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_begins_jac_decref(void) {
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_painleve_flight_consistent_jac_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_painleve_flight_consistent_jac_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_painleve_flight_consistent_jac_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_painleve_flight_consistent_jac_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_painleve_flight_consistent_jac_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "p";
@@ -23036,14 +23439,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_begins_jac_name_in
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_painleve_flight_consistent_jac_name_out(casadi_int i) {
   switch (i) {
     case 0: return "dg_dx";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_painleve_flight_consistent_jac_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     case 1: return casadi_s0;
@@ -23051,14 +23454,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_begins_jac_s
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_painleve_flight_consistent_jac_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s14;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_painleve_flight_consistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -23066,7 +23469,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_work(casadi_int
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_painleve_flight_consistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -23074,7 +23477,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_begins:(x[7],p[12])->(x_plus[7]) */
+/* dsac_e_reset_stance_painleve_flight_consistent:(x[7],p[13])->(x_plus[7]) */
 static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -23097,48 +23500,48 @@ static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f69(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_alloc_mem(void) {
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_alloc_mem(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_init_mem(int mem) {
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_init_mem(int mem) {
   (void)mem;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_free_mem(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_painleve_flight_consistent_free_mem(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_checkout(void) {
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_release(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_painleve_flight_consistent_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_incref(void) {
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_painleve_flight_consistent_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_decref(void) {
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_painleve_flight_consistent_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_begins_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_painleve_flight_consistent_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_begins_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_painleve_flight_consistent_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_neg_begins_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_painleve_flight_consistent_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_painleve_flight_consistent_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "p";
@@ -23146,14 +23549,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_name_in(cas
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_painleve_flight_consistent_name_out(casadi_int i) {
   switch (i) {
     case 0: return "x_plus";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_painleve_flight_consistent_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     case 1: return casadi_s0;
@@ -23161,14 +23564,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_spars
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_painleve_flight_consistent_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -23176,7 +23579,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_work(casadi_int *sz
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -23184,7 +23587,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_begins_jac:(x[7],p[12])->(dR_dx[7x7]) */
+/* dsac_e_reset_stance_painleve_flight_consistent_jac:(x[7],p[13])->(dR_dx[7x7]) */
 static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -23245,48 +23648,48 @@ static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f70(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_jac_alloc_mem(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_init_mem(int mem) {
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_jac_init_mem(int mem) {
   (void)mem;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_jac_free_mem(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_painleve_flight_consistent_jac_free_mem(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_checkout(void) {
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_jac_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_jac_release(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_painleve_flight_consistent_jac_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_jac_incref(void) {
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_painleve_flight_consistent_jac_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_jac_decref(void) {
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_painleve_flight_consistent_jac_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_painleve_flight_consistent_jac_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_painleve_flight_consistent_jac_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_painleve_flight_consistent_jac_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_painleve_flight_consistent_jac_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "p";
@@ -23294,14 +23697,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_jac_name_in
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_painleve_flight_consistent_jac_name_out(casadi_int i) {
   switch (i) {
     case 0: return "dR_dx";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_painleve_flight_consistent_jac_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
     case 1: return casadi_s0;
@@ -23309,14 +23712,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_jac_s
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_painleve_flight_consistent_jac_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s5;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -23324,7 +23727,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_work(casadi_int
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -23332,7 +23735,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_painleve_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_stance_slip_neg_begins_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -23584,8 +23987,605 @@ static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f71(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_neg_begins:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f72(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_neg_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_neg_begins_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a0;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a0;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a0;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a1;
+  if (res[0]!=0) res[0][36]=a1;
+  if (res[0]!=0) res[0][37]=a1;
+  if (res[0]!=0) res[0][38]=a1;
+  if (res[0]!=0) res[0][39]=a1;
+  if (res[0]!=0) res[0][40]=a0;
+  if (res[0]!=0) res[0][41]=a1;
+  if (res[0]!=0) res[0][42]=a1;
+  if (res[0]!=0) res[0][43]=a1;
+  if (res[0]!=0) res[0][44]=a1;
+  if (res[0]!=0) res[0][45]=a1;
+  if (res[0]!=0) res[0][46]=a1;
+  if (res[0]!=0) res[0][47]=a1;
+  if (res[0]!=0) res[0][48]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f73(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_stance_slip_neg_painleve_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[0][2];
+  a02=CLIMB_F(cos)(a01);
+  a03=arg[1][2];
+  a04=arg[1][1];
+  a05=(a03*a04);
+  a06=arg[0][5];
+  a07=casadi_sq(a06);
+  a08=(a05*a07);
+  a09=arg[1][3];
+  a10=arg[1][8];
+  a11=(a09*a10);
+  a12=arg[1][0];
+  a11=(a11*a12);
+  a01=CLIMB_F(sin)(a01);
+  a13=(a11*a01);
+  a14=arg[1][10];
+  a15=arg[1][6];
+  a16=(a14*a15);
+  a17=arg[1][9];
+  a18=casadi_sq(a17);
+  a16=(a16*a18);
+  a19=arg[0][6];
+  a20=CLIMB_F(sin)(a19);
+  a21=(a16*a20);
+  a13=(a13-a21);
+  a21=arg[1][4];
+  a22=(a21*a10);
+  a22=(a22*a04);
+  a23=(a14*a20);
+  a24=CLIMB_F(cos)(a23);
+  a25=(a01*a24);
+  a23=CLIMB_F(sin)(a23);
+  a26=(a02*a23);
+  a25=(a25+a26);
+  a26=(a22*a25);
+  a13=(a13-a26);
+  a10=(a10*a03);
+  a10=(a10*a04);
+  a26=(a10*a01);
+  a13=(a13+a26);
+  a26=casadi_sq(a21);
+  a27=(a14*a26);
+  a27=(a27*a04);
+  a27=(a27*a18);
+  a28=(a27*a20);
+  a13=(a13-a28);
+  a28=(a14*a21);
+  a29=(a28*a03);
+  a29=(a29*a04);
+  a29=(a29*a18);
+  a30=(a29*a20);
+  a31=(a30*a24);
+  a13=(a13+a31);
+  a31=casadi_sq(a14);
+  a31=(a31*a21);
+  a32=(a31*a03);
+  a32=(a32*a04);
+  a32=(a32*a18);
+  a33=(a32*a23);
+  a19=CLIMB_F(cos)(a19);
+  a34=casadi_sq(a19);
+  a35=(a33*a34);
+  a13=(a13+a35);
+  a35=CLIMB_R(2.);
+  a35=(a35*a14);
+  a35=(a35*a21);
+  a36=(a35*a03);
+  a36=(a36*a04);
+  a36=(a36*a17);
+  a37=(a36*a06);
+  a38=(a37*a23);
+  a39=(a38*a19);
+  a13=(a13+a39);
+  a39=arg[1][5];
+  a39=(a39+a15);
+  a15=casadi_sq(a09);
+  a15=(a15*a12);
+  a39=(a39+a15);
+  a26=(a26*a04);
+  a39=(a39+a26);
+  a26=casadi_sq(a03);
+  a26=(a26*a04);
+  a39=(a39+a26);
+  a26=-CLIMB_R(2.);
+  a15=(a26*a21);
+  a15=(a15*a03);
+  a15=(a15*a04);
+  a03=(a15*a24);
+  a39=(a39+a03);
+  a13=(a13/a39);
+  a03=arg[1][11];
+  a40=(a13/a03);
+  a41=(a05*a40);
+  a09=(a09*a12);
+  a12=(a09*a40);
+  a41=(a41+a12);
+  a41=(a08-a41);
+  a12=(a09*a07);
+  a41=(a41+a12);
+  a42=(a09*a02);
+  a43=(a21*a04);
+  a44=(a02*a24);
+  a45=(a01*a23);
+  a44=(a44-a45);
+  a45=(a43*a44);
+  a42=(a42-a45);
+  a45=(a05*a02);
+  a42=(a42+a45);
+  a45=(a09*a01);
+  a46=(a43*a25);
+  a47=(a45-a46);
+  a48=(a05*a01);
+  a47=(a47+a48);
+  a47=(a47/a03);
+  a42=(a42-a47);
+  a47=(a42/a39);
+  a10=(a10*a47);
+  a41=(a41+a10);
+  a11=(a11*a47);
+  a41=(a41+a11);
+  a41=(a02*a41);
+  a28=(a28*a04);
+  a28=(a28*a18);
+  a11=(a28*a20);
+  a10=(a11/a03);
+  a40=(a43*a40);
+  a10=(a10+a40);
+  a35=(a35*a04);
+  a35=(a35*a17);
+  a40=(a35*a06);
+  a49=(a40*a19);
+  a10=(a10-a49);
+  a31=(a31*a04);
+  a31=(a31*a18);
+  a18=(a31*a34);
+  a10=(a10-a18);
+  a07=(a43*a07);
+  a10=(a10-a07);
+  a22=(a22*a47);
+  a10=(a10-a22);
+  a10=(a44*a10);
+  a26=(a26*a14);
+  a26=(a26*a21);
+  a26=(a26*a04);
+  a26=(a26*a17);
+  a17=(a26*a06);
+  a04=(a17*a19);
+  a04=(a04/a03);
+  a18=(a18/a03);
+  a04=(a04-a18);
+  a07=(a07/a03);
+  a04=(a04-a07);
+  a04=(a04-a11);
+  a11=(a43*a13);
+  a04=(a04-a11);
+  a04=(a25*a04);
+  a10=(a10-a04);
+  a41=(a41+a10);
+  a08=(a08/a03);
+  a12=(a12/a03);
+  a08=(a08+a12);
+  a12=(a05*a13);
+  a08=(a08+a12);
+  a12=(a09*a13);
+  a08=(a08+a12);
+  a01=(a01*a08);
+  a41=(a41-a01);
+  if (res[0]!=0) res[0][2]=a41;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  a00=(a44/a03);
+  a41=(a19*a00);
+  a26=(a26*a41);
+  a41=(a25*a19);
+  a35=(a35*a41);
+  a26=(a26-a35);
+  a06=(a06+a06);
+  a02=(a02/a03);
+  a05=(a05*a02);
+  a43=(a43*a00);
+  a05=(a05-a43);
+  a09=(a09*a02);
+  a05=(a05+a09);
+  a05=(a05+a48);
+  a05=(a05+a45);
+  a05=(a05-a46);
+  a06=(a06*a05);
+  a26=(a26+a06);
+  a06=(a19*a47);
+  a05=(a23*a06);
+  a36=(a36*a05);
+  a26=(a26+a36);
+  if (res[0]!=0) res[0][5]=a26;
+  a03=(a25/a03);
+  a03=(a28*a03);
+  a28=(a28*a44);
+  a03=(a03-a28);
+  a28=(a24*a47);
+  a29=(a29*a28);
+  a03=(a03+a29);
+  a27=(a27*a47);
+  a03=(a03-a27);
+  a16=(a16*a47);
+  a03=(a03-a16);
+  a37=(a37*a06);
+  a34=(a34*a47);
+  a32=(a32*a34);
+  a37=(a37+a32);
+  a24=(a24*a37);
+  a30=(a30*a47);
+  a13=(a13/a39);
+  a13=(a13*a42);
+  a15=(a15*a13);
+  a30=(a30-a15);
+  a23=(a23*a30);
+  a24=(a24-a23);
+  a24=(a24+a10);
+  a14=(a14*a24);
+  a03=(a03+a14);
+  a03=(a19*a03);
+  a17=(a17*a00);
+  a40=(a40*a25);
+  a17=(a17-a40);
+  a38=(a38*a47);
+  a17=(a17+a38);
+  a19=(a19+a19);
+  a33=(a33*a47);
+  a00=(a31*a00);
+  a31=(a31*a25);
+  a00=(a00+a31);
+  a33=(a33-a00);
+  a19=(a19*a33);
+  a17=(a17+a19);
+  a20=(a20*a17);
+  a03=(a03-a20);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f74(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_alloc_mem(void) {
@@ -23671,8 +24671,605 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_reverses_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_painleve_leaves_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[0][2];
+  a02=CLIMB_F(cos)(a01);
+  a03=arg[1][2];
+  a04=arg[1][1];
+  a05=(a03*a04);
+  a06=arg[0][5];
+  a07=casadi_sq(a06);
+  a08=(a05*a07);
+  a09=arg[1][3];
+  a10=arg[1][8];
+  a11=(a09*a10);
+  a12=arg[1][0];
+  a11=(a11*a12);
+  a01=CLIMB_F(sin)(a01);
+  a13=(a11*a01);
+  a14=arg[1][10];
+  a15=arg[1][6];
+  a16=(a14*a15);
+  a17=arg[1][9];
+  a18=casadi_sq(a17);
+  a16=(a16*a18);
+  a19=arg[0][6];
+  a20=CLIMB_F(sin)(a19);
+  a21=(a16*a20);
+  a13=(a13-a21);
+  a21=arg[1][4];
+  a22=(a21*a10);
+  a22=(a22*a04);
+  a23=(a14*a20);
+  a24=CLIMB_F(cos)(a23);
+  a25=(a01*a24);
+  a23=CLIMB_F(sin)(a23);
+  a26=(a02*a23);
+  a25=(a25+a26);
+  a26=(a22*a25);
+  a13=(a13-a26);
+  a10=(a10*a03);
+  a10=(a10*a04);
+  a26=(a10*a01);
+  a13=(a13+a26);
+  a26=casadi_sq(a21);
+  a27=(a14*a26);
+  a27=(a27*a04);
+  a27=(a27*a18);
+  a28=(a27*a20);
+  a13=(a13-a28);
+  a28=(a14*a21);
+  a29=(a28*a03);
+  a29=(a29*a04);
+  a29=(a29*a18);
+  a30=(a29*a20);
+  a31=(a30*a24);
+  a13=(a13+a31);
+  a31=casadi_sq(a14);
+  a31=(a31*a21);
+  a32=(a31*a03);
+  a32=(a32*a04);
+  a32=(a32*a18);
+  a33=(a32*a23);
+  a19=CLIMB_F(cos)(a19);
+  a34=casadi_sq(a19);
+  a35=(a33*a34);
+  a13=(a13+a35);
+  a35=CLIMB_R(2.);
+  a35=(a35*a14);
+  a35=(a35*a21);
+  a36=(a35*a03);
+  a36=(a36*a04);
+  a36=(a36*a17);
+  a37=(a36*a06);
+  a38=(a37*a23);
+  a39=(a38*a19);
+  a13=(a13+a39);
+  a39=arg[1][5];
+  a39=(a39+a15);
+  a15=casadi_sq(a09);
+  a15=(a15*a12);
+  a39=(a39+a15);
+  a26=(a26*a04);
+  a39=(a39+a26);
+  a26=casadi_sq(a03);
+  a26=(a26*a04);
+  a39=(a39+a26);
+  a26=-CLIMB_R(2.);
+  a15=(a26*a21);
+  a15=(a15*a03);
+  a15=(a15*a04);
+  a03=(a15*a24);
+  a39=(a39+a03);
+  a13=(a13/a39);
+  a03=arg[1][11];
+  a40=(a13/a03);
+  a41=(a05*a40);
+  a09=(a09*a12);
+  a12=(a09*a40);
+  a41=(a41+a12);
+  a41=(a08-a41);
+  a12=(a09*a07);
+  a41=(a41+a12);
+  a42=(a09*a02);
+  a43=(a21*a04);
+  a44=(a02*a24);
+  a45=(a01*a23);
+  a44=(a44-a45);
+  a45=(a43*a44);
+  a42=(a42-a45);
+  a45=(a05*a02);
+  a42=(a42+a45);
+  a45=(a09*a01);
+  a46=(a43*a25);
+  a47=(a45-a46);
+  a48=(a05*a01);
+  a47=(a47+a48);
+  a47=(a47/a03);
+  a42=(a42-a47);
+  a47=(a42/a39);
+  a10=(a10*a47);
+  a41=(a41+a10);
+  a11=(a11*a47);
+  a41=(a41+a11);
+  a41=(a02*a41);
+  a28=(a28*a04);
+  a28=(a28*a18);
+  a11=(a28*a20);
+  a10=(a11/a03);
+  a40=(a43*a40);
+  a10=(a10+a40);
+  a35=(a35*a04);
+  a35=(a35*a17);
+  a40=(a35*a06);
+  a49=(a40*a19);
+  a10=(a10-a49);
+  a31=(a31*a04);
+  a31=(a31*a18);
+  a18=(a31*a34);
+  a10=(a10-a18);
+  a07=(a43*a07);
+  a10=(a10-a07);
+  a22=(a22*a47);
+  a10=(a10-a22);
+  a10=(a44*a10);
+  a26=(a26*a14);
+  a26=(a26*a21);
+  a26=(a26*a04);
+  a26=(a26*a17);
+  a17=(a26*a06);
+  a04=(a17*a19);
+  a04=(a04/a03);
+  a18=(a18/a03);
+  a04=(a04-a18);
+  a07=(a07/a03);
+  a04=(a04-a07);
+  a04=(a04-a11);
+  a11=(a43*a13);
+  a04=(a04-a11);
+  a04=(a25*a04);
+  a10=(a10-a04);
+  a41=(a41+a10);
+  a08=(a08/a03);
+  a12=(a12/a03);
+  a08=(a08+a12);
+  a12=(a05*a13);
+  a08=(a08+a12);
+  a12=(a09*a13);
+  a08=(a08+a12);
+  a01=(a01*a08);
+  a41=(a41-a01);
+  if (res[0]!=0) res[0][2]=a41;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  a00=(a44/a03);
+  a41=(a19*a00);
+  a26=(a26*a41);
+  a41=(a25*a19);
+  a35=(a35*a41);
+  a26=(a26-a35);
+  a06=(a06+a06);
+  a02=(a02/a03);
+  a05=(a05*a02);
+  a43=(a43*a00);
+  a05=(a05-a43);
+  a09=(a09*a02);
+  a05=(a05+a09);
+  a05=(a05+a48);
+  a05=(a05+a45);
+  a05=(a05-a46);
+  a06=(a06*a05);
+  a26=(a26+a06);
+  a06=(a19*a47);
+  a05=(a23*a06);
+  a36=(a36*a05);
+  a26=(a26+a36);
+  if (res[0]!=0) res[0][5]=a26;
+  a03=(a25/a03);
+  a03=(a28*a03);
+  a28=(a28*a44);
+  a03=(a03-a28);
+  a28=(a24*a47);
+  a29=(a29*a28);
+  a03=(a03+a29);
+  a27=(a27*a47);
+  a03=(a03-a27);
+  a16=(a16*a47);
+  a03=(a03-a16);
+  a37=(a37*a06);
+  a34=(a34*a47);
+  a32=(a32*a34);
+  a37=(a37+a32);
+  a24=(a24*a37);
+  a30=(a30*a47);
+  a13=(a13/a39);
+  a13=(a13*a42);
+  a15=(a15*a13);
+  a30=(a30-a15);
+  a23=(a23*a30);
+  a24=(a24-a23);
+  a24=(a24+a10);
+  a14=(a14*a24);
+  a03=(a03+a14);
+  a03=(a19*a03);
+  a17=(a17*a00);
+  a40=(a40*a25);
+  a17=(a17-a40);
+  a38=(a38*a47);
+  a17=(a17+a38);
+  a19=(a19+a19);
+  a33=(a33*a47);
+  a00=(a31*a00);
+  a31=(a31*a25);
+  a00=(a00+a31);
+  a33=(a33-a00);
+  a19=(a19*a33);
+  a17=(a17+a19);
+  a20=(a20*a17);
+  a03=(a03-a20);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f75(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_painleve_leaves_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_painleve_leaves_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_painleve_leaves_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_neg_painleve_leaves_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_neg_painleve_leaves_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_painleve_leaves_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_neg_painleve_leaves_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_painleve_leaves_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_painleve_leaves_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_neg_painleve_leaves:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f76(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_painleve_leaves_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_painleve_leaves_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_painleve_leaves_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_painleve_leaves_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_painleve_leaves_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_painleve_leaves_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_neg_painleve_leaves_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_painleve_leaves_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_painleve_leaves_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_painleve_leaves_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_painleve_leaves_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_neg_painleve_leaves_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a0;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a0;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a0;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a1;
+  if (res[0]!=0) res[0][36]=a1;
+  if (res[0]!=0) res[0][37]=a1;
+  if (res[0]!=0) res[0][38]=a1;
+  if (res[0]!=0) res[0][39]=a1;
+  if (res[0]!=0) res[0][40]=a0;
+  if (res[0]!=0) res[0][41]=a1;
+  if (res[0]!=0) res[0][42]=a1;
+  if (res[0]!=0) res[0][43]=a1;
+  if (res[0]!=0) res[0][44]=a1;
+  if (res[0]!=0) res[0][45]=a1;
+  if (res[0]!=0) res[0][46]=a1;
+  if (res[0]!=0) res[0][47]=a1;
+  if (res[0]!=0) res[0][48]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f77(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_painleve_leaves_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_painleve_leaves_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_painleve_leaves_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_neg_painleve_leaves_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_neg_painleve_leaves_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_painleve_leaves_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_neg_painleve_leaves_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_painleve_leaves_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_neg_painleve_leaves_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_stance_slip_neg_reverses_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23691,7 +25288,7 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f72(arg, res, iw, w, mem);
+  return casadi_f78(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -23777,8 +25374,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_reverses:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23801,7 +25398,7 @@ static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f73(arg, res, iw, w, mem);
+  return casadi_f79(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_alloc_mem(void) {
@@ -23887,8 +25484,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_work_bytes(casadi
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_reverses_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_reverses_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23949,7 +25546,7 @@ static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f74(arg, res, iw, w, mem);
+  return casadi_f80(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -24035,8 +25632,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_sticks_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_sticks_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24055,7 +25652,7 @@ static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f75(arg, res, iw, w, mem);
+  return casadi_f81(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -24141,8 +25738,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_sticks:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24165,7 +25762,7 @@ static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f76(arg, res, iw, w, mem);
+  return casadi_f82(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_alloc_mem(void) {
@@ -24251,8 +25848,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_sticks_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_sticks_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24313,7 +25910,7 @@ static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f77(arg, res, iw, w, mem);
+  return casadi_f83(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -24399,8 +25996,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24419,7 +26016,7 @@ static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f78(arg, res, iw, w, mem);
+  return casadi_f84(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
@@ -24505,8 +26102,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_w
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_begins_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_begins_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24758,7 +26355,7 @@ static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f79(arg, res, iw, w, mem);
+  return casadi_f85(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -24844,8 +26441,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_begins:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_begins:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24868,7 +26465,7 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f80(arg, res, iw, w, mem);
+  return casadi_f86(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_alloc_mem(void) {
@@ -24954,8 +26551,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_begins_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_begins_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -25016,7 +26613,7 @@ static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f81(arg, res, iw, w, mem);
+  return casadi_f87(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -25102,8 +26699,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_painleve_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_painleve_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25355,7 +26952,7 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f82(arg, res, iw, w, mem);
+  return casadi_f88(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_alloc_mem(void) {
@@ -25441,8 +27038,605 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_reverses_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_painleve_leaves_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[0][2];
+  a02=CLIMB_F(cos)(a01);
+  a03=arg[1][2];
+  a04=arg[1][1];
+  a05=(a03*a04);
+  a06=arg[1][3];
+  a07=arg[1][8];
+  a08=(a06*a07);
+  a09=arg[1][0];
+  a08=(a08*a09);
+  a01=CLIMB_F(sin)(a01);
+  a10=(a08*a01);
+  a11=arg[1][10];
+  a12=arg[1][6];
+  a13=(a11*a12);
+  a14=arg[1][9];
+  a15=casadi_sq(a14);
+  a13=(a13*a15);
+  a16=arg[0][6];
+  a17=CLIMB_F(sin)(a16);
+  a18=(a13*a17);
+  a10=(a10-a18);
+  a18=arg[1][4];
+  a19=(a18*a07);
+  a19=(a19*a04);
+  a20=(a11*a17);
+  a21=CLIMB_F(cos)(a20);
+  a22=(a01*a21);
+  a20=CLIMB_F(sin)(a20);
+  a23=(a02*a20);
+  a22=(a22+a23);
+  a23=(a19*a22);
+  a10=(a10-a23);
+  a07=(a07*a03);
+  a07=(a07*a04);
+  a23=(a07*a01);
+  a10=(a10+a23);
+  a23=casadi_sq(a18);
+  a24=(a11*a23);
+  a24=(a24*a04);
+  a24=(a24*a15);
+  a25=(a24*a17);
+  a10=(a10-a25);
+  a25=(a11*a18);
+  a26=(a25*a03);
+  a26=(a26*a04);
+  a26=(a26*a15);
+  a27=(a26*a17);
+  a28=(a27*a21);
+  a10=(a10+a28);
+  a28=casadi_sq(a11);
+  a28=(a28*a18);
+  a29=(a28*a03);
+  a29=(a29*a04);
+  a29=(a29*a15);
+  a30=(a29*a20);
+  a16=CLIMB_F(cos)(a16);
+  a31=casadi_sq(a16);
+  a32=(a30*a31);
+  a10=(a10+a32);
+  a32=CLIMB_R(2.);
+  a32=(a32*a11);
+  a32=(a32*a18);
+  a33=(a32*a03);
+  a33=(a33*a04);
+  a33=(a33*a14);
+  a34=arg[0][5];
+  a35=(a33*a34);
+  a36=(a35*a20);
+  a37=(a36*a16);
+  a10=(a10+a37);
+  a37=arg[1][5];
+  a37=(a37+a12);
+  a12=casadi_sq(a06);
+  a12=(a12*a09);
+  a37=(a37+a12);
+  a23=(a23*a04);
+  a37=(a37+a23);
+  a23=casadi_sq(a03);
+  a23=(a23*a04);
+  a37=(a37+a23);
+  a23=-CLIMB_R(2.);
+  a12=(a23*a18);
+  a12=(a12*a03);
+  a12=(a12*a04);
+  a03=(a12*a21);
+  a37=(a37+a03);
+  a10=(a10/a37);
+  a03=arg[1][11];
+  a38=(a10/a03);
+  a39=(a05*a38);
+  a06=(a06*a09);
+  a09=(a06*a38);
+  a39=(a39+a09);
+  a09=casadi_sq(a34);
+  a40=(a05*a09);
+  a39=(a39+a40);
+  a41=(a06*a09);
+  a39=(a39+a41);
+  a42=(a06*a01);
+  a43=(a18*a04);
+  a44=(a43*a22);
+  a45=(a42-a44);
+  a46=(a05*a01);
+  a45=(a45+a46);
+  a45=(a45/a03);
+  a47=(a06*a02);
+  a48=(a02*a21);
+  a49=(a01*a20);
+  a48=(a48-a49);
+  a49=(a43*a48);
+  a47=(a47-a49);
+  a49=(a05*a02);
+  a47=(a47+a49);
+  a45=(a45+a47);
+  a47=(a45/a37);
+  a07=(a07*a47);
+  a39=(a39+a07);
+  a08=(a08*a47);
+  a39=(a39+a08);
+  a39=(a02*a39);
+  a25=(a25*a04);
+  a25=(a25*a15);
+  a08=(a25*a17);
+  a07=(a08/a03);
+  a38=(a43*a38);
+  a07=(a07+a38);
+  a32=(a32*a04);
+  a32=(a32*a14);
+  a38=(a32*a34);
+  a49=(a38*a16);
+  a07=(a07+a49);
+  a28=(a28*a04);
+  a28=(a28*a15);
+  a15=(a28*a31);
+  a07=(a07+a15);
+  a09=(a43*a09);
+  a07=(a07+a09);
+  a19=(a19*a47);
+  a07=(a07+a19);
+  a07=(a48*a07);
+  a15=(a15/a03);
+  a23=(a23*a11);
+  a23=(a23*a18);
+  a23=(a23*a04);
+  a23=(a23*a14);
+  a14=(a23*a34);
+  a04=(a14*a16);
+  a04=(a04/a03);
+  a15=(a15-a04);
+  a09=(a09/a03);
+  a15=(a15+a09);
+  a15=(a15-a08);
+  a08=(a43*a10);
+  a15=(a15-a08);
+  a15=(a22*a15);
+  a07=(a07+a15);
+  a39=(a39-a07);
+  a15=(a05*a10);
+  a40=(a40/a03);
+  a41=(a41/a03);
+  a40=(a40+a41);
+  a15=(a15-a40);
+  a40=(a06*a10);
+  a15=(a15+a40);
+  a01=(a01*a15);
+  a39=(a39-a01);
+  if (res[0]!=0) res[0][2]=a39;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  a34=(a34+a34);
+  a00=(a48/a03);
+  a43=(a43*a00);
+  a02=(a02/a03);
+  a05=(a05*a02);
+  a43=(a43-a05);
+  a06=(a06*a02);
+  a43=(a43-a06);
+  a43=(a43+a46);
+  a43=(a43+a42);
+  a43=(a43-a44);
+  a34=(a34*a43);
+  a43=(a16*a00);
+  a23=(a23*a43);
+  a43=(a22*a16);
+  a32=(a32*a43);
+  a23=(a23+a32);
+  a34=(a34-a23);
+  a23=(a16*a47);
+  a32=(a20*a23);
+  a33=(a33*a32);
+  a34=(a34+a33);
+  if (res[0]!=0) res[0][5]=a34;
+  a34=(a21*a47);
+  a26=(a26*a34);
+  a03=(a22/a03);
+  a03=(a25*a03);
+  a25=(a25*a48);
+  a03=(a03+a25);
+  a26=(a26-a03);
+  a24=(a24*a47);
+  a26=(a26-a24);
+  a13=(a13*a47);
+  a26=(a26-a13);
+  a35=(a35*a23);
+  a31=(a31*a47);
+  a29=(a29*a31);
+  a35=(a35+a29);
+  a21=(a21*a35);
+  a27=(a27*a47);
+  a10=(a10/a37);
+  a10=(a10*a45);
+  a12=(a12*a10);
+  a27=(a27-a12);
+  a20=(a20*a27);
+  a21=(a21-a20);
+  a21=(a21-a07);
+  a11=(a11*a21);
+  a26=(a26+a11);
+  a26=(a16*a26);
+  a36=(a36*a47);
+  a14=(a14*a00);
+  a38=(a38*a22);
+  a14=(a14+a38);
+  a36=(a36-a14);
+  a16=(a16+a16);
+  a00=(a28*a00);
+  a28=(a28*a22);
+  a00=(a00-a28);
+  a30=(a30*a47);
+  a00=(a00+a30);
+  a16=(a16*a00);
+  a36=(a36+a16);
+  a17=(a17*a36);
+  a26=(a26-a17);
+  if (res[0]!=0) res[0][6]=a26;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f89(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_painleve_leaves_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_painleve_leaves_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_painleve_leaves_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_stance_slip_pos_painleve_leaves_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_stance_slip_pos_painleve_leaves_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_pos_painleve_leaves_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_stance_slip_pos_painleve_leaves_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_painleve_leaves_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_painleve_leaves_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_pos_painleve_leaves:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0][6];
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f90(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_painleve_leaves_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_painleve_leaves_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_painleve_leaves_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_painleve_leaves_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_painleve_leaves_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_painleve_leaves_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_pos_painleve_leaves_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_painleve_leaves_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_painleve_leaves_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_painleve_leaves_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_painleve_leaves_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_stance_slip_pos_painleve_leaves_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a0;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a0;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a0;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a0;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a1;
+  if (res[0]!=0) res[0][36]=a1;
+  if (res[0]!=0) res[0][37]=a1;
+  if (res[0]!=0) res[0][38]=a1;
+  if (res[0]!=0) res[0][39]=a1;
+  if (res[0]!=0) res[0][40]=a0;
+  if (res[0]!=0) res[0][41]=a1;
+  if (res[0]!=0) res[0][42]=a1;
+  if (res[0]!=0) res[0][43]=a1;
+  if (res[0]!=0) res[0][44]=a1;
+  if (res[0]!=0) res[0][45]=a1;
+  if (res[0]!=0) res[0][46]=a1;
+  if (res[0]!=0) res[0][47]=a1;
+  if (res[0]!=0) res[0][48]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f91(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_painleve_leaves_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_painleve_leaves_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_painleve_leaves_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_stance_slip_pos_painleve_leaves_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_stance_slip_pos_painleve_leaves_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_painleve_leaves_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_stance_slip_pos_painleve_leaves_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_painleve_leaves_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_stance_slip_pos_painleve_leaves_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_stance_slip_pos_reverses_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -25461,7 +27655,7 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f83(arg, res, iw, w, mem);
+  return casadi_f92(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -25547,8 +27741,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_reverses:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25571,7 +27765,7 @@ static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f84(arg, res, iw, w, mem);
+  return casadi_f93(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_alloc_mem(void) {
@@ -25657,8 +27851,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_work_bytes(casadi
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_reverses_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_reverses_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -25719,7 +27913,7 @@ static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f85(arg, res, iw, w, mem);
+  return casadi_f94(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -25805,8 +27999,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_sticks_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_sticks_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -25825,7 +28019,7 @@ static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f86(arg, res, iw, w, mem);
+  return casadi_f95(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -25911,8 +28105,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_sticks:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25935,7 +28129,7 @@ static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f87(arg, res, iw, w, mem);
+  return casadi_f96(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_alloc_mem(void) {
@@ -26021,8 +28215,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_sticks_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_sticks_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -26083,7 +28277,7 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f88(arg, res, iw, w, mem);
+  return casadi_f97(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -26169,8 +28363,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -26189,7 +28383,7 @@ static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f89(arg, res, iw, w, mem);
+  return casadi_f98(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
@@ -26275,8 +28469,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_w
   return 0;
 }
 
-/* dsac_e_section_release_to:(s[3],p[12])->(x[7],dx_ds[7x3]) */
-static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_to:(s[3],p[13])->(x[7],dx_ds[7x3]) */
+static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26320,7 +28514,7 @@ static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f90(arg, res, iw, w, mem);
+  return casadi_f99(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_alloc_mem(void) {
@@ -26408,8 +28602,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_e_section_release_from:(x[7],p[12])->(s[3],ds_dx[3x7]) */
-static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_from:(x[7],p[13])->(s[3],ds_dx[3x7]) */
+static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26447,7 +28641,7 @@ static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f91(arg, res, iw, w, mem);
+  return casadi_f100(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_alloc_mem(void) {
@@ -26535,8 +28729,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_e_section_release_sliding_to:(s[4],p[12])->(x[7],dx_ds[7x4]) */
-static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_sliding_to:(s[4],p[13])->(x[7],dx_ds[7x4]) */
+static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26588,7 +28782,7 @@ static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f92(arg, res, iw, w, mem);
+  return casadi_f101(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_alloc_mem(void) {
@@ -26676,8 +28870,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_e_section_release_sliding_from:(x[7],p[12])->(s[4],ds_dx[4x7]) */
-static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_sliding_from:(x[7],p[13])->(s[4],ds_dx[4x7]) */
+static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26724,7 +28918,7 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f93(arg, res, iw, w, mem);
+  return casadi_f102(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_alloc_mem(void) {
@@ -26812,8 +29006,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_section_phase_to:(s[2],p[12])->(x[7],dx_ds[7x2]) */
-static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_phase_to:(s[2],p[13])->(x[7],dx_ds[7x2]) */
+static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26850,7 +29044,7 @@ static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f94(arg, res, iw, w, mem);
+  return casadi_f103(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_alloc_mem(void) {
@@ -26938,8 +29132,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_e_section_phase_from:(x[7],p[12])->(s[2],ds_dx[2x7]) */
-static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_phase_from:(x[7],p[13])->(s[2],ds_dx[2x7]) */
+static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26968,7 +29162,7 @@ static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f95(arg, res, iw, w, mem);
+  return casadi_f104(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from_alloc_mem(void) {

@@ -1445,6 +1445,69 @@ int dsac_e_reset_release_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casa
 #define dsac_e_reset_release_stance_slip_pos_jac_SZ_RES 1
 #define dsac_e_reset_release_stance_slip_pos_jac_SZ_IW 0
 #define dsac_e_reset_release_stance_slip_pos_jac_SZ_W 0
+int dsac_e_guard_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_stance_painleve_flight_consistent_jac_alloc_mem(void);
+int dsac_e_guard_stance_painleve_flight_consistent_jac_init_mem(int mem);
+void dsac_e_guard_stance_painleve_flight_consistent_jac_free_mem(int mem);
+int dsac_e_guard_stance_painleve_flight_consistent_jac_checkout(void);
+void dsac_e_guard_stance_painleve_flight_consistent_jac_release(int mem);
+void dsac_e_guard_stance_painleve_flight_consistent_jac_incref(void);
+void dsac_e_guard_stance_painleve_flight_consistent_jac_decref(void);
+casadi_int dsac_e_guard_stance_painleve_flight_consistent_jac_n_in(void);
+casadi_int dsac_e_guard_stance_painleve_flight_consistent_jac_n_out(void);
+casadi_real dsac_e_guard_stance_painleve_flight_consistent_jac_default_in(casadi_int i);
+const char* dsac_e_guard_stance_painleve_flight_consistent_jac_name_in(casadi_int i);
+const char* dsac_e_guard_stance_painleve_flight_consistent_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_stance_painleve_flight_consistent_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_stance_painleve_flight_consistent_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_stance_painleve_flight_consistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_stance_painleve_flight_consistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_stance_painleve_flight_consistent_jac_SZ_ARG 2
+#define dsac_e_guard_stance_painleve_flight_consistent_jac_SZ_RES 1
+#define dsac_e_guard_stance_painleve_flight_consistent_jac_SZ_IW 0
+#define dsac_e_guard_stance_painleve_flight_consistent_jac_SZ_W 0
+int dsac_e_reset_stance_painleve_flight_consistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_stance_painleve_flight_consistent_alloc_mem(void);
+int dsac_e_reset_stance_painleve_flight_consistent_init_mem(int mem);
+void dsac_e_reset_stance_painleve_flight_consistent_free_mem(int mem);
+int dsac_e_reset_stance_painleve_flight_consistent_checkout(void);
+void dsac_e_reset_stance_painleve_flight_consistent_release(int mem);
+void dsac_e_reset_stance_painleve_flight_consistent_incref(void);
+void dsac_e_reset_stance_painleve_flight_consistent_decref(void);
+casadi_int dsac_e_reset_stance_painleve_flight_consistent_n_in(void);
+casadi_int dsac_e_reset_stance_painleve_flight_consistent_n_out(void);
+casadi_real dsac_e_reset_stance_painleve_flight_consistent_default_in(casadi_int i);
+const char* dsac_e_reset_stance_painleve_flight_consistent_name_in(casadi_int i);
+const char* dsac_e_reset_stance_painleve_flight_consistent_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_stance_painleve_flight_consistent_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_stance_painleve_flight_consistent_sparsity_out(casadi_int i);
+int dsac_e_reset_stance_painleve_flight_consistent_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_stance_painleve_flight_consistent_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_stance_painleve_flight_consistent_SZ_ARG 2
+#define dsac_e_reset_stance_painleve_flight_consistent_SZ_RES 1
+#define dsac_e_reset_stance_painleve_flight_consistent_SZ_IW 0
+#define dsac_e_reset_stance_painleve_flight_consistent_SZ_W 0
+int dsac_e_reset_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_stance_painleve_flight_consistent_jac_alloc_mem(void);
+int dsac_e_reset_stance_painleve_flight_consistent_jac_init_mem(int mem);
+void dsac_e_reset_stance_painleve_flight_consistent_jac_free_mem(int mem);
+int dsac_e_reset_stance_painleve_flight_consistent_jac_checkout(void);
+void dsac_e_reset_stance_painleve_flight_consistent_jac_release(int mem);
+void dsac_e_reset_stance_painleve_flight_consistent_jac_incref(void);
+void dsac_e_reset_stance_painleve_flight_consistent_jac_decref(void);
+casadi_int dsac_e_reset_stance_painleve_flight_consistent_jac_n_in(void);
+casadi_int dsac_e_reset_stance_painleve_flight_consistent_jac_n_out(void);
+casadi_real dsac_e_reset_stance_painleve_flight_consistent_jac_default_in(casadi_int i);
+const char* dsac_e_reset_stance_painleve_flight_consistent_jac_name_in(casadi_int i);
+const char* dsac_e_reset_stance_painleve_flight_consistent_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_stance_painleve_flight_consistent_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_stance_painleve_flight_consistent_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_stance_painleve_flight_consistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_stance_painleve_flight_consistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_stance_painleve_flight_consistent_jac_SZ_ARG 2
+#define dsac_e_reset_stance_painleve_flight_consistent_jac_SZ_RES 1
+#define dsac_e_reset_stance_painleve_flight_consistent_jac_SZ_IW 0
+#define dsac_e_reset_stance_painleve_flight_consistent_jac_SZ_W 0
 int dsac_e_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_stance_slip_neg_begins_jac_alloc_mem(void);
 int dsac_e_guard_stance_slip_neg_begins_jac_init_mem(int mem);
@@ -1529,6 +1592,69 @@ int dsac_e_guard_stance_slip_neg_painleve_jac_work_bytes(casadi_int *sz_arg, cas
 #define dsac_e_guard_stance_slip_neg_painleve_jac_SZ_RES 1
 #define dsac_e_guard_stance_slip_neg_painleve_jac_SZ_IW 0
 #define dsac_e_guard_stance_slip_neg_painleve_jac_SZ_W 0
+int dsac_e_guard_stance_slip_neg_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_alloc_mem(void);
+int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_init_mem(int mem);
+void dsac_e_guard_stance_slip_neg_painleve_leaves_jac_free_mem(int mem);
+int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_checkout(void);
+void dsac_e_guard_stance_slip_neg_painleve_leaves_jac_release(int mem);
+void dsac_e_guard_stance_slip_neg_painleve_leaves_jac_incref(void);
+void dsac_e_guard_stance_slip_neg_painleve_leaves_jac_decref(void);
+casadi_int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_n_in(void);
+casadi_int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_n_out(void);
+casadi_real dsac_e_guard_stance_slip_neg_painleve_leaves_jac_default_in(casadi_int i);
+const char* dsac_e_guard_stance_slip_neg_painleve_leaves_jac_name_in(casadi_int i);
+const char* dsac_e_guard_stance_slip_neg_painleve_leaves_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_stance_slip_neg_painleve_leaves_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_stance_slip_neg_painleve_leaves_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_stance_slip_neg_painleve_leaves_jac_SZ_ARG 2
+#define dsac_e_guard_stance_slip_neg_painleve_leaves_jac_SZ_RES 1
+#define dsac_e_guard_stance_slip_neg_painleve_leaves_jac_SZ_IW 0
+#define dsac_e_guard_stance_slip_neg_painleve_leaves_jac_SZ_W 0
+int dsac_e_reset_stance_slip_neg_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_stance_slip_neg_painleve_leaves_alloc_mem(void);
+int dsac_e_reset_stance_slip_neg_painleve_leaves_init_mem(int mem);
+void dsac_e_reset_stance_slip_neg_painleve_leaves_free_mem(int mem);
+int dsac_e_reset_stance_slip_neg_painleve_leaves_checkout(void);
+void dsac_e_reset_stance_slip_neg_painleve_leaves_release(int mem);
+void dsac_e_reset_stance_slip_neg_painleve_leaves_incref(void);
+void dsac_e_reset_stance_slip_neg_painleve_leaves_decref(void);
+casadi_int dsac_e_reset_stance_slip_neg_painleve_leaves_n_in(void);
+casadi_int dsac_e_reset_stance_slip_neg_painleve_leaves_n_out(void);
+casadi_real dsac_e_reset_stance_slip_neg_painleve_leaves_default_in(casadi_int i);
+const char* dsac_e_reset_stance_slip_neg_painleve_leaves_name_in(casadi_int i);
+const char* dsac_e_reset_stance_slip_neg_painleve_leaves_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_stance_slip_neg_painleve_leaves_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_stance_slip_neg_painleve_leaves_sparsity_out(casadi_int i);
+int dsac_e_reset_stance_slip_neg_painleve_leaves_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_stance_slip_neg_painleve_leaves_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_stance_slip_neg_painleve_leaves_SZ_ARG 2
+#define dsac_e_reset_stance_slip_neg_painleve_leaves_SZ_RES 1
+#define dsac_e_reset_stance_slip_neg_painleve_leaves_SZ_IW 0
+#define dsac_e_reset_stance_slip_neg_painleve_leaves_SZ_W 0
+int dsac_e_reset_stance_slip_neg_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_alloc_mem(void);
+int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_init_mem(int mem);
+void dsac_e_reset_stance_slip_neg_painleve_leaves_jac_free_mem(int mem);
+int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_checkout(void);
+void dsac_e_reset_stance_slip_neg_painleve_leaves_jac_release(int mem);
+void dsac_e_reset_stance_slip_neg_painleve_leaves_jac_incref(void);
+void dsac_e_reset_stance_slip_neg_painleve_leaves_jac_decref(void);
+casadi_int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_n_in(void);
+casadi_int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_n_out(void);
+casadi_real dsac_e_reset_stance_slip_neg_painleve_leaves_jac_default_in(casadi_int i);
+const char* dsac_e_reset_stance_slip_neg_painleve_leaves_jac_name_in(casadi_int i);
+const char* dsac_e_reset_stance_slip_neg_painleve_leaves_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_stance_slip_neg_painleve_leaves_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_stance_slip_neg_painleve_leaves_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_stance_slip_neg_painleve_leaves_jac_SZ_ARG 2
+#define dsac_e_reset_stance_slip_neg_painleve_leaves_jac_SZ_RES 1
+#define dsac_e_reset_stance_slip_neg_painleve_leaves_jac_SZ_IW 0
+#define dsac_e_reset_stance_slip_neg_painleve_leaves_jac_SZ_W 0
 int dsac_e_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_stance_slip_neg_reverses_jac_alloc_mem(void);
 int dsac_e_guard_stance_slip_neg_reverses_jac_init_mem(int mem);
@@ -1760,6 +1886,69 @@ int dsac_e_guard_stance_slip_pos_painleve_jac_work_bytes(casadi_int *sz_arg, cas
 #define dsac_e_guard_stance_slip_pos_painleve_jac_SZ_RES 1
 #define dsac_e_guard_stance_slip_pos_painleve_jac_SZ_IW 0
 #define dsac_e_guard_stance_slip_pos_painleve_jac_SZ_W 0
+int dsac_e_guard_stance_slip_pos_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_alloc_mem(void);
+int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_init_mem(int mem);
+void dsac_e_guard_stance_slip_pos_painleve_leaves_jac_free_mem(int mem);
+int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_checkout(void);
+void dsac_e_guard_stance_slip_pos_painleve_leaves_jac_release(int mem);
+void dsac_e_guard_stance_slip_pos_painleve_leaves_jac_incref(void);
+void dsac_e_guard_stance_slip_pos_painleve_leaves_jac_decref(void);
+casadi_int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_n_in(void);
+casadi_int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_n_out(void);
+casadi_real dsac_e_guard_stance_slip_pos_painleve_leaves_jac_default_in(casadi_int i);
+const char* dsac_e_guard_stance_slip_pos_painleve_leaves_jac_name_in(casadi_int i);
+const char* dsac_e_guard_stance_slip_pos_painleve_leaves_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_guard_stance_slip_pos_painleve_leaves_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_guard_stance_slip_pos_painleve_leaves_jac_sparsity_out(casadi_int i);
+int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_guard_stance_slip_pos_painleve_leaves_jac_SZ_ARG 2
+#define dsac_e_guard_stance_slip_pos_painleve_leaves_jac_SZ_RES 1
+#define dsac_e_guard_stance_slip_pos_painleve_leaves_jac_SZ_IW 0
+#define dsac_e_guard_stance_slip_pos_painleve_leaves_jac_SZ_W 0
+int dsac_e_reset_stance_slip_pos_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_stance_slip_pos_painleve_leaves_alloc_mem(void);
+int dsac_e_reset_stance_slip_pos_painleve_leaves_init_mem(int mem);
+void dsac_e_reset_stance_slip_pos_painleve_leaves_free_mem(int mem);
+int dsac_e_reset_stance_slip_pos_painleve_leaves_checkout(void);
+void dsac_e_reset_stance_slip_pos_painleve_leaves_release(int mem);
+void dsac_e_reset_stance_slip_pos_painleve_leaves_incref(void);
+void dsac_e_reset_stance_slip_pos_painleve_leaves_decref(void);
+casadi_int dsac_e_reset_stance_slip_pos_painleve_leaves_n_in(void);
+casadi_int dsac_e_reset_stance_slip_pos_painleve_leaves_n_out(void);
+casadi_real dsac_e_reset_stance_slip_pos_painleve_leaves_default_in(casadi_int i);
+const char* dsac_e_reset_stance_slip_pos_painleve_leaves_name_in(casadi_int i);
+const char* dsac_e_reset_stance_slip_pos_painleve_leaves_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_stance_slip_pos_painleve_leaves_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_stance_slip_pos_painleve_leaves_sparsity_out(casadi_int i);
+int dsac_e_reset_stance_slip_pos_painleve_leaves_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_stance_slip_pos_painleve_leaves_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_stance_slip_pos_painleve_leaves_SZ_ARG 2
+#define dsac_e_reset_stance_slip_pos_painleve_leaves_SZ_RES 1
+#define dsac_e_reset_stance_slip_pos_painleve_leaves_SZ_IW 0
+#define dsac_e_reset_stance_slip_pos_painleve_leaves_SZ_W 0
+int dsac_e_reset_stance_slip_pos_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_alloc_mem(void);
+int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_init_mem(int mem);
+void dsac_e_reset_stance_slip_pos_painleve_leaves_jac_free_mem(int mem);
+int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_checkout(void);
+void dsac_e_reset_stance_slip_pos_painleve_leaves_jac_release(int mem);
+void dsac_e_reset_stance_slip_pos_painleve_leaves_jac_incref(void);
+void dsac_e_reset_stance_slip_pos_painleve_leaves_jac_decref(void);
+casadi_int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_n_in(void);
+casadi_int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_n_out(void);
+casadi_real dsac_e_reset_stance_slip_pos_painleve_leaves_jac_default_in(casadi_int i);
+const char* dsac_e_reset_stance_slip_pos_painleve_leaves_jac_name_in(casadi_int i);
+const char* dsac_e_reset_stance_slip_pos_painleve_leaves_jac_name_out(casadi_int i);
+const casadi_int* dsac_e_reset_stance_slip_pos_painleve_leaves_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_e_reset_stance_slip_pos_painleve_leaves_jac_sparsity_out(casadi_int i);
+int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_e_reset_stance_slip_pos_painleve_leaves_jac_SZ_ARG 2
+#define dsac_e_reset_stance_slip_pos_painleve_leaves_jac_SZ_RES 1
+#define dsac_e_reset_stance_slip_pos_painleve_leaves_jac_SZ_IW 0
+#define dsac_e_reset_stance_slip_pos_painleve_leaves_jac_SZ_W 0
 int dsac_e_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_e_guard_stance_slip_pos_reverses_jac_alloc_mem(void);
 int dsac_e_guard_stance_slip_pos_reverses_jac_init_mem(int mem);

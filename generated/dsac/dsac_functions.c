@@ -82,8 +82,23 @@ extern "C" {
 #define casadi_f143 CASADI_PREFIX(f143)
 #define casadi_f144 CASADI_PREFIX(f144)
 #define casadi_f145 CASADI_PREFIX(f145)
+#define casadi_f146 CASADI_PREFIX(f146)
+#define casadi_f147 CASADI_PREFIX(f147)
+#define casadi_f148 CASADI_PREFIX(f148)
+#define casadi_f149 CASADI_PREFIX(f149)
 #define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f150 CASADI_PREFIX(f150)
+#define casadi_f151 CASADI_PREFIX(f151)
+#define casadi_f152 CASADI_PREFIX(f152)
+#define casadi_f153 CASADI_PREFIX(f153)
+#define casadi_f154 CASADI_PREFIX(f154)
+#define casadi_f155 CASADI_PREFIX(f155)
+#define casadi_f156 CASADI_PREFIX(f156)
+#define casadi_f157 CASADI_PREFIX(f157)
+#define casadi_f158 CASADI_PREFIX(f158)
+#define casadi_f159 CASADI_PREFIX(f159)
 #define casadi_f16 CASADI_PREFIX(f16)
+#define casadi_f160 CASADI_PREFIX(f160)
 #define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f18 CASADI_PREFIX(f18)
 #define casadi_f19 CASADI_PREFIX(f19)
@@ -222,44 +237,44 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #endif
 }
 
-static const casadi_int casadi_s0[3] = {12, 1, 1};
+static const casadi_int casadi_s0[3] = {13, 1, 1};
 static const casadi_int casadi_s1[3] = {7, 1, 1};
 static const casadi_int casadi_s2[3] = {6, 1, 1};
 static const casadi_int casadi_s3[3] = {3, 1, 1};
 static const casadi_int casadi_s4[3] = {8, 1, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
-static const casadi_int casadi_s6[3] = {3, 3, 1};
-static const casadi_int casadi_s7[3] = {9, 1, 1};
-static const casadi_int casadi_s8[11] = 
+static const casadi_int casadi_s6[3] = {12, 1, 1};
+static const casadi_int casadi_s7[3] = {3, 3, 1};
+static const casadi_int casadi_s8[3] = {10, 1, 1};
+static const casadi_int casadi_s9[11] = 
   {1, 7, 0, 1, 1, 1, 1, 1,
   1, 1, 0};
-static const casadi_int casadi_s9[3] = {2, 1, 1};
-static const casadi_int casadi_s10[11] = 
+static const casadi_int casadi_s10[3] = {2, 1, 1};
+static const casadi_int casadi_s11[11] = 
   {1, 7, 0, 0, 0, 0, 0, 0,
   0, 1, 0};
-static const casadi_int casadi_s11[13] = 
+static const casadi_int casadi_s12[13] = 
   {1, 7, 0, 0, 0, 1, 1, 1,
   2, 3, 0, 0, 0};
-static const casadi_int casadi_s12[11] = 
+static const casadi_int casadi_s13[11] = 
   {1, 7, 0, 0, 0, 0, 0, 1,
   1, 1, 0};
-static const casadi_int casadi_s13[19] = 
+static const casadi_int casadi_s14[19] = 
   {7, 7, 0, 1, 2, 4, 5, 6,
   7, 9, 0, 1, 2, 5, 5, 5,
   5, 5, 6};
-static const casadi_int casadi_s14[29] = 
+static const casadi_int casadi_s15[29] = 
   {7, 7, 0, 1, 2, 6, 9, 12,
   15, 19, 0, 1, 2, 3, 4, 5,
   3, 4, 5, 3, 4, 5, 3, 4,
   5, 3, 4, 5, 6};
-static const casadi_int casadi_s15[17] = 
+static const casadi_int casadi_s16[17] = 
   {7, 7, 0, 1, 2, 3, 4, 5,
   6, 7, 0, 1, 2, 3, 4, 5,
   6};
-static const casadi_int casadi_s16[3] = {4, 1, 1};
-static const casadi_int casadi_s17[3] = {10, 1, 1};
+static const casadi_int casadi_s17[3] = {4, 1, 1};
 
-/* dsac_drawing_geometry:(p[12])->(geometry[7]) */
+/* dsac_drawing_geometry:(p[13])->(geometry[7]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -378,7 +393,7 @@ CASADI_SYMBOL_EXPORT int dsac_drawing_geometry_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_flight_base:(x[7],p[12])->(base[6]) */
+/* dsac_flight_base:(x[7],p[13])->(base[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -486,7 +501,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_base_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_flight_bias:(x[7],p[12])->(h[3]) */
+/* dsac_flight_bias:(x[7],p[13])->(h[3]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -708,7 +723,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_bias_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_flight_drawing:(x[7],p[12])->(points[8]) */
+/* dsac_flight_drawing:(x[7],p[13])->(points[8]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -841,7 +856,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_drawing_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_flight_energy:(x[7],p[12])->(E) */
+/* dsac_flight_energy:(x[7],p[13])->(E) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1088,7 +1103,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_energy_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_flight_kinematics:(x[7],p[12])->(bodies[12]) */
+/* dsac_flight_kinematics:(x[7],p[13])->(bodies[12]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1230,7 +1245,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_kinematics_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1251,7 +1266,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_kinematics_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_flight_mass_matrix:(x[7],p[12])->(M[3x3]) */
+/* dsac_flight_mass_matrix:(x[7],p[13])->(M[3x3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1385,7 +1400,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_mass_matrix_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1406,7 +1421,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_mass_matrix_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_flight_max_duration:(p[12])->(T_max) */
+/* dsac_flight_max_duration:(p[13])->(T_max) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1504,7 +1519,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_max_duration_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_flight_motor:(x[7],p[12])->(torque,power) */
+/* dsac_flight_motor:(x[7],p[13])->(torque,power) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1814,7 +1829,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_motor_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_flight_rhs:(x[7],p[12])->(xdot[7]) */
+/* dsac_flight_rhs:(x[7],p[13])->(xdot[7]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2105,7 +2120,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_rhs_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_flight_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7]) */
+/* dsac_flight_rhs_nd:(xhat[7],groups[10])->(xhat_dot[7]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2400,7 +2415,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_rhs_nd_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -2428,7 +2443,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_rhs_nd_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_flight_state_scale:(p[12])->(scale[7]) */
+/* dsac_flight_state_scale:(p[13])->(scale[7]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2533,7 +2548,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_state_scale_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_groups_to_params:(groups[9],p[12])->(p_new[12]) */
+/* dsac_groups_to_params:(groups[10],p[13])->(p_new[13]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2579,6 +2594,8 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][10]=a2;
   a2=arg[0]? arg[0][8] : 0;
   if (res[0]!=0) res[0][11]=a2;
+  a2=arg[0]? arg[0][9] : 0;
+  if (res[0]!=0) res[0][12]=a2;
   return 0;
 }
 
@@ -2640,7 +2657,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_groups_to_params_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_groups_to_params_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2669,7 +2686,7 @@ CASADI_SYMBOL_EXPORT int dsac_groups_to_params_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_guard_fall_back:(x[7],p[12])->(g) */
+/* dsac_guard_fall_back:(x[7],p[13])->(g) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2770,7 +2787,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_guard_fall_back_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+/* dsac_guard_fall_back_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -2848,7 +2865,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_jac_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2869,7 +2886,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_guard_impact:(x[7],p[12])->(g) */
+/* dsac_guard_impact:(x[7],p[13])->(g) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2969,7 +2986,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_guard_impact_enabled:(x[7],p[12])->(conditions[2]) */
+/* dsac_guard_impact_enabled:(x[7],p[13])->(conditions[2]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3118,7 +3135,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_enabled_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3139,7 +3156,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_guard_impact_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+/* dsac_guard_impact_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -3217,7 +3234,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_jac_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -3238,7 +3255,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_guard_impact_pulls:(x[7],p[12])->(g) */
+/* dsac_guard_impact_pulls:(x[7],p[13])->(g) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3338,7 +3355,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_guard_impact_pulls_enabled:(x[7],p[12])->(conditions) */
+/* dsac_guard_impact_pulls_enabled:(x[7],p[13])->(conditions) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3499,7 +3516,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_guard_impact_pulls_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+/* dsac_guard_impact_pulls_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
 static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -3577,7 +3594,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_jac_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -3598,7 +3615,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_guard_impact_slip_neg:(x[7],p[12])->(g) */
+/* dsac_guard_impact_slip_neg:(x[7],p[13])->(g) */
 static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3698,7 +3715,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_impact_slip_neg_enabled:(x[7],p[12])->(conditions) */
+/* dsac_guard_impact_slip_neg_enabled:(x[7],p[13])->(conditions) */
 static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3867,7 +3884,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_impact_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+/* dsac_guard_impact_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -3945,7 +3962,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -3966,7 +3983,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_guard_impact_slip_pos:(x[7],p[12])->(g) */
+/* dsac_guard_impact_slip_pos:(x[7],p[13])->(g) */
 static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4066,7 +4083,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_impact_slip_pos_enabled:(x[7],p[12])->(conditions) */
+/* dsac_guard_impact_slip_pos_enabled:(x[7],p[13])->(conditions) */
 static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4234,7 +4251,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_impact_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+/* dsac_guard_impact_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
 static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -4312,7 +4329,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -4333,7 +4350,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_guard_motor_phase:(x[7],p[12])->(g) */
+/* dsac_guard_motor_phase:(x[7],p[13])->(g) */
 static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4432,7 +4449,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_guard_motor_phase_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+/* dsac_guard_motor_phase_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
 static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4510,7 +4527,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -4531,7 +4548,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_neg:(x[7],p[12])->(g) */
+/* dsac_guard_motor_phase_stance_slip_neg:(x[7],p[13])->(g) */
 static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4630,7 +4647,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+/* dsac_guard_motor_phase_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
 static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4708,7 +4725,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_neg_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -4729,7 +4746,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_pos:(x[7],p[12])->(g) */
+/* dsac_guard_motor_phase_stance_slip_pos:(x[7],p[13])->(g) */
 static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4828,7 +4845,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
+/* dsac_guard_motor_phase_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
 static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4906,7 +4923,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_pos_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -4927,7 +4944,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_release:(x[7],p[12])->(g) */
+/* dsac_guard_release:(x[7],p[13])->(g) */
 static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -5148,7 +5165,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_guard_release_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
+/* dsac_guard_release_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
 static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -5409,7 +5426,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_jac_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -5430,7 +5447,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_jac_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_neg:(x[7],p[12])->(g) */
+/* dsac_guard_release_stance_slip_neg:(x[7],p[13])->(g) */
 static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -5807,7 +5824,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
+/* dsac_guard_release_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
 static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -6551,7 +6568,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_neg_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -6572,7 +6589,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_pos:(x[7],p[12])->(g) */
+/* dsac_guard_release_stance_slip_pos:(x[7],p[13])->(g) */
 static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -6949,7 +6966,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
+/* dsac_guard_release_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
 static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -7693,7 +7710,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_pos_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -7714,14 +7731,14 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins:(x[7],p[12])->(g) */
+/* dsac_guard_stance_painleve_flight_consistent:(x[7],p[13])->(g) */
 static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29;
+  casadi_real a24, a25, a26, a27, a28, a29, a30;
   a00=arg[1]? arg[1][3] : 0;
   a01=arg[1]? arg[1][0] : 0;
   a02=(a00*a01);
@@ -7817,48 +7834,68 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a00*a25);
   a28=(a28+a00);
   a18=(a18/a28);
-  a05=(a05*a18);
-  a28=casadi_sq(a29);
-  a00=(a08*a28);
-  a25=(a00*a13);
-  a15=(a02*a28);
-  a19=(a15*a03);
-  a25=(a25-a19);
-  a28=(a16*a28);
-  a19=(a28*a03);
-  a25=(a25-a19);
+  a00=(a05*a18);
+  a25=casadi_sq(a29);
+  a15=(a08*a25);
+  a19=(a15*a13);
+  a12=(a02*a25);
+  a30=(a12*a03);
+  a19=(a19-a30);
+  a25=(a16*a25);
+  a30=(a25*a03);
+  a19=(a19-a30);
   a23=(a23*a07);
   a23=(a23*a22);
   a23=(a23*a11);
   a11=(a23*a14);
-  a25=(a25+a11);
+  a19=(a19+a11);
   a24=(a24*a07);
   a24=(a24*a22);
   a22=(a24*a13);
   a22=(a22*a27);
-  a25=(a25+a22);
+  a19=(a19+a22);
   a26=(a26*a07);
   a26=(a26*a21);
   a26=(a26*a29);
   a26=(a26*a13);
   a26=(a26*a10);
-  a25=(a25+a26);
-  a05=(a05-a25);
+  a19=(a19+a26);
+  a00=(a00-a19);
+  a19=5.0000000000000000e-01;
+  a26=(a01+a07);
+  a28=(a26*a28);
   a02=(a02*a03);
   a08=(a08*a13);
   a02=(a02-a08);
   a16=(a16*a03);
   a02=(a02+a16);
+  a16=casadi_sq(a02);
+  a28=(a28-a16);
+  a16=(a26*a28);
+  a26=(a26*a05);
+  a26=(a05*a26);
+  a16=(a16-a26);
+  a28=(a28/a16);
+  a05=(a05*a02);
+  a05=(a05/a16);
+  a16=arg[1]? arg[1][11] : 0;
+  a05=(a05*a16);
+  a26=(a28+a05);
+  a26=(a19*a26);
+  a28=(a28-a05);
+  a19=(a19*a28);
+  a19=(a26+a19);
+  a00=(a00*a19);
   a02=(a02*a18);
   a01=(a17*a01);
   a17=(a17*a07);
   a01=(a01+a17);
-  a15=(a15*a04);
-  a01=(a01+a15);
-  a00=(a00*a14);
-  a01=(a01-a00);
-  a28=(a28*a04);
-  a01=(a01+a28);
+  a12=(a12*a04);
+  a01=(a01+a12);
+  a15=(a15*a14);
+  a01=(a01-a15);
+  a25=(a25*a04);
+  a01=(a01+a25);
   a23=(a23*a13);
   a01=(a01+a23);
   a24=(a24*a27);
@@ -7873,55 +7910,58 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a20*a14);
   a01=(a01+a20);
   a02=(a02-a01);
-  a01=arg[1]? arg[1][11] : 0;
-  a02=(a02/a01);
-  a05=(a05-a02);
-  if (res[0]!=0) res[0][0]=a05;
+  a02=(a02/a16);
+  a16=-5.0000000000000000e-01;
+  a16=(a16*a28);
+  a26=(a26+a16);
+  a02=(a02*a26);
+  a00=(a00+a02);
+  if (res[0]!=0) res[0][0]=a00;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f39(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_alloc_mem(void) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_alloc_mem(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_init_mem(int mem) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_init_mem(int mem) {
   (void)mem;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_free_mem(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_painleve_flight_consistent_free_mem(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_checkout(void) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_release(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_painleve_flight_consistent_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_incref(void) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_painleve_flight_consistent_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_decref(void) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_painleve_flight_consistent_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_painleve_flight_consistent_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_painleve_flight_consistent_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_begins_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_painleve_flight_consistent_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_painleve_flight_consistent_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "p";
@@ -7929,14 +7969,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_name_in(casad
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_painleve_flight_consistent_name_out(casadi_int i) {
   switch (i) {
     case 0: return "g";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consistent_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
     case 1: return casadi_s0;
@@ -7944,14 +7984,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_sparsit
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consistent_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s5;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -7959,7 +7999,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_work(casadi_int *sz_a
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -7967,121 +8007,64 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins_enabled:(x[7],p[12])->(conditions[2]) */
+/* dsac_guard_stance_painleve_flight_consistent_enabled:(x[7],p[13])->(conditions[2]) */
 static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  a00=arg[1]? arg[1][11] : 0;
-  a01=(1./a00);
-  if (res[0]!=0) res[0][0]=a01;
-  a01=arg[1]? arg[1][0] : 0;
-  a02=arg[1]? arg[1][1] : 0;
-  a03=(a01+a02);
-  a04=arg[1]? arg[1][5] : 0;
-  a05=arg[1]? arg[1][6] : 0;
-  a04=(a04+a05);
-  a05=arg[1]? arg[1][3] : 0;
-  a06=casadi_sq(a05);
-  a06=(a06*a01);
-  a04=(a04+a06);
-  a06=arg[1]? arg[1][4] : 0;
-  a07=casadi_sq(a06);
-  a07=(a07*a02);
-  a04=(a04+a07);
-  a07=arg[1]? arg[1][2] : 0;
-  a08=casadi_sq(a07);
-  a08=(a08*a02);
-  a04=(a04+a08);
-  a08=-2.;
-  a08=(a08*a06);
-  a08=(a08*a07);
-  a08=(a08*a02);
-  a09=arg[1]? arg[1][10] : 0;
-  a10=arg[0]? arg[0][6] : 0;
-  a10=sin(a10);
-  a09=(a09*a10);
-  a10=cos(a09);
-  a08=(a08*a10);
-  a04=(a04+a08);
-  a04=(a03*a04);
-  a05=(a05*a01);
-  a01=arg[0]? arg[0][2] : 0;
-  a08=sin(a01);
-  a10=(a05*a08);
-  a06=(a06*a02);
-  a09=(a01+a09);
-  a11=sin(a09);
-  a11=(a06*a11);
-  a10=(a10-a11);
-  a07=(a07*a02);
-  a08=(a07*a08);
-  a10=(a10+a08);
-  a08=casadi_sq(a10);
-  a04=(a04-a08);
-  a08=(a03*a04);
-  a01=cos(a01);
-  a05=(a05*a01);
-  a09=cos(a09);
-  a06=(a06*a09);
-  a05=(a05-a06);
-  a07=(a07*a01);
-  a05=(a05+a07);
-  a03=(a03*a05);
-  a03=(a05*a03);
-  a08=(a08-a03);
-  a04=(a04/a08);
-  a05=(a05*a10);
-  a05=(a05/a08);
-  a05=(a05*a00);
-  a04=(a04+a05);
-  if (res[0]!=0) res[0][1]=a04;
+  casadi_real a0, a1;
+  a0=arg[1]? arg[1][11] : 0;
+  a0=(1./a0);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=-1.5000000000000000e+00;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][1]=a0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f40(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_alloc_mem(void) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_enabled_alloc_mem(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_init_mem(int mem) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_enabled_init_mem(int mem) {
   (void)mem;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_enabled_free_mem(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_painleve_flight_consistent_enabled_free_mem(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_checkout(void) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_enabled_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_enabled_release(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_painleve_flight_consistent_enabled_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_enabled_incref(void) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_painleve_flight_consistent_enabled_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_enabled_decref(void) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_painleve_flight_consistent_enabled_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_enabled_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_painleve_flight_consistent_enabled_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_enabled_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_painleve_flight_consistent_enabled_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_begins_enabled_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_painleve_flight_consistent_enabled_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_enabled_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_painleve_flight_consistent_enabled_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "p";
@@ -8089,14 +8072,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_enabled_name_
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_enabled_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_painleve_flight_consistent_enabled_name_out(casadi_int i) {
   switch (i) {
     case 0: return "conditions";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consistent_enabled_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
     case 1: return casadi_s0;
@@ -8104,14 +8087,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consistent_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -8119,7 +8102,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_work(casadi_i
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -8127,7 +8110,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
+/* dsac_guard_stance_painleve_flight_consistent_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
 static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8136,283 +8119,389 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60;
   a00=arg[0]? arg[0][2] : 0;
   a01=cos(a00);
   a02=arg[1]? arg[1][2] : 0;
   a03=arg[1]? arg[1][1] : 0;
   a04=(a02*a03);
-  a05=arg[0]? arg[0][5] : 0;
-  a06=casadi_sq(a05);
-  a07=(a04*a06);
-  a08=arg[1]? arg[1][3] : 0;
-  a09=arg[1]? arg[1][8] : 0;
-  a10=(a08*a09);
-  a11=arg[1]? arg[1][0] : 0;
-  a10=(a10*a11);
-  a12=sin(a00);
-  a13=(a10*a12);
-  a14=arg[1]? arg[1][10] : 0;
-  a15=arg[1]? arg[1][6] : 0;
-  a16=(a14*a15);
-  a17=arg[1]? arg[1][9] : 0;
-  a18=casadi_sq(a17);
-  a16=(a16*a18);
-  a19=arg[0]? arg[0][6] : 0;
-  a20=sin(a19);
-  a21=(a16*a20);
-  a13=(a13-a21);
-  a21=arg[1]? arg[1][4] : 0;
-  a22=(a21*a09);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=arg[1]? arg[1][8] : 0;
+  a07=(a05*a06);
+  a08=arg[1]? arg[1][0] : 0;
+  a07=(a07*a08);
+  a09=sin(a00);
+  a10=(a07*a09);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[1]? arg[1][6] : 0;
+  a13=(a11*a12);
+  a14=arg[1]? arg[1][9] : 0;
+  a15=casadi_sq(a14);
+  a13=(a13*a15);
+  a16=arg[0]? arg[0][6] : 0;
+  a17=sin(a16);
+  a18=(a13*a17);
+  a10=(a10-a18);
+  a18=arg[1]? arg[1][4] : 0;
+  a19=(a18*a06);
+  a19=(a19*a03);
+  a20=(a11*a17);
+  a00=(a00+a20);
+  a21=sin(a00);
+  a22=(a19*a21);
+  a10=(a10-a22);
+  a22=(a06*a02);
   a22=(a22*a03);
-  a23=(a14*a20);
-  a00=(a00+a23);
-  a24=sin(a00);
-  a25=(a22*a24);
-  a13=(a13-a25);
-  a09=(a09*a02);
-  a09=(a09*a03);
-  a25=(a09*a12);
-  a13=(a13+a25);
-  a25=casadi_sq(a21);
-  a26=(a14*a25);
+  a23=(a22*a09);
+  a10=(a10+a23);
+  a23=casadi_sq(a18);
+  a24=(a11*a23);
+  a24=(a24*a03);
+  a24=(a24*a15);
+  a25=(a24*a17);
+  a10=(a10-a25);
+  a25=(a11*a18);
+  a26=(a25*a02);
   a26=(a26*a03);
-  a26=(a26*a18);
-  a27=(a26*a20);
-  a13=(a13-a27);
-  a27=(a14*a21);
-  a28=(a27*a02);
-  a28=(a28*a03);
-  a28=(a28*a18);
-  a29=(a28*a20);
-  a30=cos(a23);
-  a31=(a29*a30);
-  a13=(a13+a31);
-  a31=casadi_sq(a14);
-  a31=(a31*a21);
-  a32=(a31*a02);
-  a32=(a32*a03);
-  a32=(a32*a18);
-  a23=sin(a23);
-  a33=(a32*a23);
-  a19=cos(a19);
-  a34=casadi_sq(a19);
-  a35=(a33*a34);
-  a13=(a13+a35);
-  a35=2.;
-  a35=(a35*a14);
-  a35=(a35*a21);
-  a36=(a35*a02);
-  a36=(a36*a03);
-  a36=(a36*a17);
-  a37=(a36*a05);
-  a38=(a37*a23);
-  a39=(a38*a19);
-  a13=(a13+a39);
-  a39=arg[1]? arg[1][5] : 0;
-  a39=(a39+a15);
-  a15=casadi_sq(a08);
-  a15=(a15*a11);
-  a39=(a39+a15);
-  a25=(a25*a03);
-  a39=(a39+a25);
-  a25=casadi_sq(a02);
-  a25=(a25*a03);
-  a39=(a39+a25);
-  a25=-2.;
-  a15=(a25*a21);
-  a15=(a15*a02);
-  a15=(a15*a03);
-  a02=(a15*a30);
-  a39=(a39+a02);
-  a13=(a13/a39);
-  a02=arg[1]? arg[1][11] : 0;
-  a40=(a13/a02);
-  a41=(a04*a40);
-  a08=(a08*a11);
-  a11=(a08*a40);
-  a41=(a41+a11);
-  a41=(a07-a41);
-  a11=(a08*a06);
-  a41=(a41+a11);
-  a42=(a08*a01);
-  a43=(a21*a03);
+  a26=(a26*a15);
+  a27=(a26*a17);
+  a28=cos(a20);
+  a29=(a27*a28);
+  a10=(a10+a29);
+  a29=casadi_sq(a11);
+  a29=(a29*a18);
+  a30=(a29*a02);
+  a30=(a30*a03);
+  a30=(a30*a15);
+  a20=sin(a20);
+  a31=(a30*a20);
+  a16=cos(a16);
+  a32=casadi_sq(a16);
+  a33=(a31*a32);
+  a10=(a10+a33);
+  a33=2.;
+  a33=(a33*a11);
+  a33=(a33*a18);
+  a34=(a33*a02);
+  a34=(a34*a03);
+  a34=(a34*a14);
+  a35=arg[0]? arg[0][5] : 0;
+  a36=(a34*a35);
+  a37=(a36*a20);
+  a38=(a37*a16);
+  a10=(a10+a38);
+  a38=arg[1]? arg[1][5] : 0;
+  a38=(a38+a12);
+  a12=casadi_sq(a05);
+  a12=(a12*a08);
+  a38=(a38+a12);
+  a23=(a23*a03);
+  a38=(a38+a23);
+  a23=casadi_sq(a02);
+  a23=(a23*a03);
+  a38=(a38+a23);
+  a23=-2.;
+  a12=(a23*a18);
+  a12=(a12*a02);
+  a12=(a12*a03);
+  a02=(a12*a28);
+  a38=(a38+a02);
+  a10=(a10/a38);
+  a02=5.0000000000000000e-01;
+  a39=(a08+a03);
+  a40=(a39*a38);
+  a05=(a05*a08);
+  a41=(a05*a09);
+  a42=(a18*a03);
+  a43=(a42*a21);
+  a41=(a41-a43);
+  a43=(a04*a09);
+  a41=(a41+a43);
+  a43=casadi_sq(a41);
+  a40=(a40-a43);
+  a43=(a39*a40);
+  a44=(a05*a01);
   a00=cos(a00);
-  a44=(a43*a00);
-  a42=(a42-a44);
-  a44=(a04*a01);
-  a42=(a42+a44);
-  a44=(a08*a12);
-  a45=(a43*a24);
-  a46=(a44-a45);
-  a47=(a04*a12);
-  a46=(a46+a47);
-  a46=(a46/a02);
-  a42=(a42-a46);
-  a46=(a42/a39);
-  a09=(a09*a46);
-  a41=(a41+a09);
-  a10=(a10*a46);
-  a41=(a41+a10);
-  a41=(a01*a41);
-  a27=(a27*a03);
-  a27=(a27*a18);
-  a10=(a27*a20);
-  a09=(a10/a02);
-  a40=(a43*a40);
-  a09=(a09+a40);
-  a35=(a35*a03);
-  a35=(a35*a17);
-  a40=(a35*a05);
-  a48=(a40*a19);
-  a09=(a09-a48);
-  a31=(a31*a03);
-  a31=(a31*a18);
-  a18=(a31*a34);
-  a09=(a09-a18);
-  a06=(a43*a06);
-  a09=(a09-a06);
-  a22=(a22*a46);
-  a09=(a09-a22);
-  a09=(a00*a09);
-  a25=(a25*a14);
-  a25=(a25*a21);
+  a45=(a42*a00);
+  a44=(a44-a45);
+  a45=(a04*a01);
+  a44=(a44+a45);
+  a45=(a39*a44);
+  a46=(a44*a45);
+  a43=(a43-a46);
+  a40=(a40/a43);
+  a46=(a44*a41);
+  a46=(a46/a43);
+  a47=arg[1]? arg[1][11] : 0;
+  a48=(a46*a47);
+  a49=(a40+a48);
+  a49=(a02*a49);
+  a50=-5.0000000000000000e-01;
+  a48=(a40-a48);
+  a51=(a50*a48);
+  a51=(a49+a51);
+  a51=(a51/a47);
+  a52=(a10*a51);
+  a53=(a41*a10);
+  a08=(a06*a08);
+  a06=(a06*a03);
+  a08=(a08+a06);
+  a06=casadi_sq(a35);
+  a54=(a05*a06);
+  a55=(a54*a01);
+  a08=(a08+a55);
+  a55=(a42*a06);
+  a56=(a55*a00);
+  a08=(a08-a56);
+  a06=(a04*a06);
+  a56=(a06*a01);
+  a08=(a08+a56);
   a25=(a25*a03);
-  a25=(a25*a17);
-  a17=(a25*a05);
-  a03=(a17*a19);
-  a03=(a03/a02);
-  a18=(a18/a02);
-  a03=(a03-a18);
-  a06=(a06/a02);
-  a03=(a03-a06);
-  a03=(a03-a10);
-  a10=(a43*a13);
-  a03=(a03-a10);
-  a03=(a24*a03);
-  a09=(a09-a03);
-  a41=(a41+a09);
-  a07=(a07/a02);
-  a11=(a11/a02);
-  a07=(a07+a11);
-  a11=(a04*a13);
-  a07=(a07+a11);
-  a11=(a08*a13);
-  a07=(a07+a11);
-  a12=(a12*a07);
-  a41=(a41-a12);
-  if (res[0]!=0) res[0][0]=a41;
-  a41=(a00/a02);
-  a12=(a19*a41);
-  a25=(a25*a12);
-  a12=(a24*a19);
-  a35=(a35*a12);
-  a25=(a25-a35);
-  a05=(a05+a05);
-  a01=(a01/a02);
-  a04=(a04*a01);
-  a43=(a43*a41);
-  a04=(a04-a43);
-  a08=(a08*a01);
-  a04=(a04+a08);
-  a04=(a04+a47);
-  a04=(a04+a44);
-  a04=(a04-a45);
-  a05=(a05*a04);
-  a25=(a25+a05);
-  a05=(a19*a46);
-  a04=(a23*a05);
-  a36=(a36*a04);
-  a25=(a25+a36);
-  if (res[0]!=0) res[0][1]=a25;
-  a02=(a24/a02);
-  a02=(a27*a02);
-  a27=(a27*a00);
-  a02=(a02-a27);
-  a27=(a30*a46);
-  a28=(a28*a27);
-  a02=(a02+a28);
-  a26=(a26*a46);
-  a02=(a02-a26);
-  a16=(a16*a46);
-  a02=(a02-a16);
-  a37=(a37*a05);
-  a34=(a34*a46);
-  a32=(a32*a34);
-  a37=(a37+a32);
-  a30=(a30*a37);
-  a29=(a29*a46);
-  a13=(a13/a39);
-  a13=(a13*a42);
-  a15=(a15*a13);
-  a29=(a29-a15);
-  a23=(a23*a29);
-  a30=(a30-a23);
-  a30=(a30+a09);
-  a14=(a14*a30);
-  a02=(a02+a14);
-  a02=(a19*a02);
-  a17=(a17*a41);
-  a40=(a40*a24);
-  a17=(a17-a40);
-  a38=(a38*a46);
-  a17=(a17+a38);
-  a19=(a19+a19);
-  a33=(a33*a46);
-  a41=(a31*a41);
-  a31=(a31*a24);
-  a41=(a41+a31);
-  a33=(a33-a41);
-  a19=(a19*a33);
-  a17=(a17+a19);
-  a20=(a20*a17);
-  a02=(a02-a20);
-  if (res[0]!=0) res[0][2]=a02;
+  a25=(a25*a15);
+  a56=(a25*a17);
+  a57=(a56*a21);
+  a08=(a08+a57);
+  a29=(a29*a03);
+  a29=(a29*a15);
+  a15=(a29*a32);
+  a57=(a15*a00);
+  a08=(a08-a57);
+  a23=(a23*a11);
+  a23=(a23*a18);
+  a23=(a23*a03);
+  a23=(a23*a14);
+  a18=(a23*a35);
+  a57=(a18*a16);
+  a58=(a57*a00);
+  a08=(a08+a58);
+  a53=(a53-a08);
+  a53=(a53/a47);
+  a08=(a44*a10);
+  a58=(a55*a21);
+  a59=(a54*a09);
+  a58=(a58-a59);
+  a59=(a06*a09);
+  a58=(a58-a59);
+  a59=(a56*a00);
+  a58=(a58+a59);
+  a59=(a29*a21);
+  a60=(a59*a32);
+  a58=(a58+a60);
+  a33=(a33*a03);
+  a33=(a33*a14);
+  a14=(a33*a35);
+  a03=(a14*a21);
+  a60=(a03*a16);
+  a58=(a58+a60);
+  a08=(a08-a58);
+  a58=(a53+a08);
+  a58=(a02*a58);
+  a60=(a47*a58);
+  a50=(a50*a53);
+  a08=(a02*a08);
+  a50=(a50+a08);
+  a47=(a47*a50);
+  a60=(a60-a47);
+  a47=(a60/a43);
+  a08=(a44*a47);
+  a52=(a52+a08);
+  a08=(a41+a41);
+  a46=(a46/a43);
+  a46=(a46*a60);
+  a40=(a40/a43);
+  a50=(a50+a58);
+  a40=(a40*a50);
+  a46=(a46+a40);
+  a40=(a39*a46);
+  a58=(a08*a40);
+  a52=(a52+a58);
+  a50=(a50/a43);
+  a08=(a08*a50);
+  a52=(a52-a08);
+  a08=(a04*a52);
+  a43=(a05*a52);
+  a08=(a08+a43);
+  a02=(a02*a48);
+  a49=(a49+a02);
+  a02=(a06*a49);
+  a08=(a08+a02);
+  a02=(a54*a49);
+  a08=(a08+a02);
+  a02=(a41*a51);
+  a48=(a44*a49);
+  a02=(a02+a48);
+  a48=(a02/a38);
+  a22=(a22*a48);
+  a08=(a08+a22);
+  a07=(a07*a48);
+  a08=(a08+a07);
+  a08=(a01*a08);
+  a07=(a56*a51);
+  a52=(a42*a52);
+  a07=(a07+a52);
+  a52=(a16*a49);
+  a14=(a14*a52);
+  a07=(a07+a14);
+  a14=(a32*a49);
+  a14=(a29*a14);
+  a07=(a07+a14);
+  a14=(a55*a49);
+  a07=(a07+a14);
+  a19=(a19*a48);
+  a07=(a07+a19);
+  a07=(a00*a07);
+  a15=(a15*a51);
+  a57=(a57*a51);
+  a15=(a15-a57);
+  a55=(a55*a51);
+  a15=(a15+a55);
+  a56=(a56*a49);
+  a15=(a15-a56);
+  a41=(a41*a47);
+  a45=(a45*a46);
+  a41=(a41+a45);
+  a44=(a44*a46);
+  a44=(a39*a44);
+  a41=(a41+a44);
+  a44=(a10*a49);
+  a41=(a41+a44);
+  a44=(a42*a41);
+  a15=(a15-a44);
+  a15=(a21*a15);
+  a07=(a07+a15);
+  a08=(a08-a07);
+  a15=(a04*a41);
+  a06=(a06*a51);
+  a54=(a54*a51);
+  a06=(a06+a54);
+  a15=(a15-a06);
+  a41=(a05*a41);
+  a15=(a15+a41);
+  a15=(a09*a15);
+  a08=(a08-a15);
+  if (res[0]!=0) res[0][0]=a08;
+  a35=(a35+a35);
+  a08=(a00*a51);
+  a15=(a42*a08);
+  a01=(a01*a51);
+  a41=(a04*a01);
+  a15=(a15-a41);
+  a01=(a05*a01);
+  a15=(a15-a01);
+  a09=(a09*a49);
+  a04=(a04*a09);
+  a15=(a15+a04);
+  a05=(a05*a09);
+  a15=(a15+a05);
+  a05=(a21*a49);
+  a42=(a42*a05);
+  a15=(a15-a42);
+  a35=(a35*a15);
+  a15=(a16*a08);
+  a23=(a23*a15);
+  a52=(a21*a52);
+  a33=(a33*a52);
+  a23=(a23+a33);
+  a35=(a35-a23);
+  a23=(a16*a48);
+  a33=(a20*a23);
+  a34=(a34*a33);
+  a35=(a35+a34);
+  if (res[0]!=0) res[0][1]=a35;
+  a35=(a28*a48);
+  a26=(a26*a35);
+  a21=(a21*a51);
+  a21=(a25*a21);
+  a00=(a00*a49);
+  a25=(a25*a00);
+  a21=(a21+a25);
+  a26=(a26-a21);
+  a24=(a24*a48);
+  a26=(a26-a24);
+  a13=(a13*a48);
+  a26=(a26-a13);
+  a36=(a36*a23);
+  a32=(a32*a48);
+  a30=(a30*a32);
+  a36=(a36+a30);
+  a28=(a28*a36);
+  a50=(a39*a50);
+  a39=(a39*a40);
+  a50=(a50-a39);
+  a10=(a10/a38);
+  a10=(a10*a02);
+  a50=(a50-a10);
+  a12=(a12*a50);
+  a27=(a27*a48);
+  a12=(a12+a27);
+  a20=(a20*a12);
+  a28=(a28-a20);
+  a28=(a28-a07);
+  a11=(a11*a28);
+  a26=(a26+a11);
+  a26=(a16*a26);
+  a37=(a37*a48);
+  a18=(a18*a08);
+  a03=(a03*a49);
+  a18=(a18+a03);
+  a37=(a37-a18);
+  a16=(a16+a16);
+  a29=(a29*a08);
+  a59=(a59*a49);
+  a29=(a29-a59);
+  a31=(a31*a48);
+  a29=(a29+a31);
+  a16=(a16*a29);
+  a37=(a37+a16);
+  a17=(a17*a37);
+  a26=(a26-a17);
+  if (res[0]!=0) res[0][2]=a26;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f41(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_jac_alloc_mem(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_init_mem(int mem) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_jac_init_mem(int mem) {
   (void)mem;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_jac_free_mem(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_painleve_flight_consistent_jac_free_mem(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_checkout(void) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_jac_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_jac_release(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_painleve_flight_consistent_jac_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_jac_incref(void) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_painleve_flight_consistent_jac_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_jac_decref(void) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_painleve_flight_consistent_jac_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_painleve_flight_consistent_jac_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_painleve_flight_consistent_jac_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_painleve_flight_consistent_jac_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_painleve_flight_consistent_jac_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "p";
@@ -8420,14 +8509,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_jac_name_in(c
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_painleve_flight_consistent_jac_name_out(casadi_int i) {
   switch (i) {
     case 0: return "dg_dx";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consistent_jac_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
     case 1: return casadi_s0;
@@ -8435,14 +8524,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_spa
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consistent_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -8450,7 +8539,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_work(casadi_int *
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -8458,7 +8547,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve:(x[7],p[12])->(g) */
+/* dsac_guard_stance_slip_neg_begins:(x[7],p[13])->(g) */
 static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8624,48 +8713,48 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f42(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_alloc_mem(void) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_alloc_mem(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_init_mem(int mem) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_init_mem(int mem) {
   (void)mem;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_free_mem(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_free_mem(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_checkout(void) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_release(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_incref(void) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_decref(void) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_painleve_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_begins_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "p";
@@ -8673,14 +8762,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_name_in(cas
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_name_out(casadi_int i) {
   switch (i) {
     case 0: return "g";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
     case 1: return casadi_s0;
@@ -8688,14 +8777,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_spars
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s5;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -8703,7 +8792,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_work(casadi_int *sz
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -8711,7 +8800,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_enabled:(x[7],p[12])->(conditions[2]) */
+/* dsac_guard_stance_slip_neg_begins_enabled:(x[7],p[13])->(conditions[2]) */
 static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8780,53 +8869,52 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(a05/a08);
   a05=(a05*a00);
   a04=(a04+a05);
-  a04=(-a04);
   if (res[0]!=0) res[0][1]=a04;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f43(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_alloc_mem(void) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_alloc_mem(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_init_mem(int mem) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_init_mem(int mem) {
   (void)mem;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_enabled_free_mem(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_enabled_free_mem(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_checkout(void) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_enabled_release(int mem) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_enabled_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_enabled_incref(void) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_enabled_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_enabled_decref(void) {
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_enabled_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_enabled_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_enabled_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_enabled_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_enabled_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_painleve_enabled_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_begins_enabled_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_enabled_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_enabled_name_in(casadi_int i) {
   switch (i) {
     case 0: return "x";
     case 1: return "p";
@@ -8834,14 +8922,14 @@ CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_enabled_nam
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_enabled_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_enabled_name_out(casadi_int i) {
   switch (i) {
     case 0: return "conditions";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_enabled_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
     case 1: return casadi_s0;
@@ -8849,14 +8937,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_enabl
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_enabled_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -8864,7 +8952,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_work(casadi
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -8872,7 +8960,7 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
+/* dsac_guard_stance_slip_neg_begins_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
 static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -9116,8 +9204,757 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f44(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_painleve:(x[7],p[13])->(g) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a12=(a09*a11);
+  a13=(a03+a12);
+  a14=cos(a13);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1]? arg[1][8] : 0;
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a03=sin(a03);
+  a18=(a18*a03);
+  a19=arg[1]? arg[1][6] : 0;
+  a20=(a09*a19);
+  a21=arg[1]? arg[1][9] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a13=sin(a13);
+  a20=(a20*a13);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a23=(a09*a20);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a18=(a18-a23);
+  a23=(a09*a06);
+  a24=(a23*a15);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a25=cos(a12);
+  a24=(a24*a25);
+  a18=(a18+a24);
+  a24=casadi_sq(a09);
+  a24=(a24*a06);
+  a26=(a24*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a12=sin(a12);
+  a26=(a26*a12);
+  a10=cos(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=2.;
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0]? arg[0][5] : 0;
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1]? arg[1][5] : 0;
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-2.;
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a25);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a25=(a00*a13);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a25=(a25-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a25=(a25-a19);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a11=(a23*a14);
+  a25=(a25+a11);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a22=(a24*a13);
+  a22=(a22*a27);
+  a25=(a25+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a13);
+  a26=(a26*a10);
+  a25=(a25+a26);
+  a05=(a05-a25);
+  a02=(a02*a03);
+  a08=(a08*a13);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a23=(a23*a13);
+  a01=(a01+a23);
+  a24=(a24*a27);
+  a24=(a24*a14);
+  a01=(a01-a24);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=(a02/a01);
+  a05=(a05-a02);
+  if (res[0]!=0) res[0][0]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f45(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_painleve_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_painleve_enabled:(x[7],p[13])->(conditions[3]) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=(1./a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a10=sin(a10);
+  a09=(a09*a10);
+  a10=cos(a09);
+  a08=(a08*a10);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a08=sin(a01);
+  a10=(a05*a08);
+  a06=(a06*a02);
+  a09=(a01+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a10=(a10-a11);
+  a07=(a07*a02);
+  a08=(a07*a08);
+  a10=(a10+a08);
+  a08=casadi_sq(a10);
+  a04=(a04-a08);
+  a08=(a03*a04);
+  a01=cos(a01);
+  a05=(a05*a01);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a03=(a03*a05);
+  a03=(a05*a03);
+  a08=(a08-a03);
+  a04=(a04/a08);
+  a05=(a05*a10);
+  a05=(a05/a08);
+  a05=(a05*a00);
+  a04=(a04+a05);
+  a04=(-a04);
+  if (res[0]!=0) res[0][1]=a04;
+  a04=5.0000000000000000e-01;
+  a05=arg[1]? arg[1][12] : 0;
+  a04=(a04-a05);
+  if (res[0]!=0) res[0][2]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f46(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_painleve_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_painleve_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=cos(a00);
+  a02=arg[1]? arg[1][2] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02*a03);
+  a05=arg[0]? arg[0][5] : 0;
+  a06=casadi_sq(a05);
+  a07=(a04*a06);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=arg[1]? arg[1][8] : 0;
+  a10=(a08*a09);
+  a11=arg[1]? arg[1][0] : 0;
+  a10=(a10*a11);
+  a12=sin(a00);
+  a13=(a10*a12);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=arg[1]? arg[1][6] : 0;
+  a16=(a14*a15);
+  a17=arg[1]? arg[1][9] : 0;
+  a18=casadi_sq(a17);
+  a16=(a16*a18);
+  a19=arg[0]? arg[0][6] : 0;
+  a20=sin(a19);
+  a21=(a16*a20);
+  a13=(a13-a21);
+  a21=arg[1]? arg[1][4] : 0;
+  a22=(a21*a09);
+  a22=(a22*a03);
+  a23=(a14*a20);
+  a00=(a00+a23);
+  a24=sin(a00);
+  a25=(a22*a24);
+  a13=(a13-a25);
+  a09=(a09*a02);
+  a09=(a09*a03);
+  a25=(a09*a12);
+  a13=(a13+a25);
+  a25=casadi_sq(a21);
+  a26=(a14*a25);
+  a26=(a26*a03);
+  a26=(a26*a18);
+  a27=(a26*a20);
+  a13=(a13-a27);
+  a27=(a14*a21);
+  a28=(a27*a02);
+  a28=(a28*a03);
+  a28=(a28*a18);
+  a29=(a28*a20);
+  a30=cos(a23);
+  a31=(a29*a30);
+  a13=(a13+a31);
+  a31=casadi_sq(a14);
+  a31=(a31*a21);
+  a32=(a31*a02);
+  a32=(a32*a03);
+  a32=(a32*a18);
+  a23=sin(a23);
+  a33=(a32*a23);
+  a19=cos(a19);
+  a34=casadi_sq(a19);
+  a35=(a33*a34);
+  a13=(a13+a35);
+  a35=2.;
+  a35=(a35*a14);
+  a35=(a35*a21);
+  a36=(a35*a02);
+  a36=(a36*a03);
+  a36=(a36*a17);
+  a37=(a36*a05);
+  a38=(a37*a23);
+  a39=(a38*a19);
+  a13=(a13+a39);
+  a39=arg[1]? arg[1][5] : 0;
+  a39=(a39+a15);
+  a15=casadi_sq(a08);
+  a15=(a15*a11);
+  a39=(a39+a15);
+  a25=(a25*a03);
+  a39=(a39+a25);
+  a25=casadi_sq(a02);
+  a25=(a25*a03);
+  a39=(a39+a25);
+  a25=-2.;
+  a15=(a25*a21);
+  a15=(a15*a02);
+  a15=(a15*a03);
+  a02=(a15*a30);
+  a39=(a39+a02);
+  a13=(a13/a39);
+  a02=arg[1]? arg[1][11] : 0;
+  a40=(a13/a02);
+  a41=(a04*a40);
+  a08=(a08*a11);
+  a11=(a08*a40);
+  a41=(a41+a11);
+  a41=(a07-a41);
+  a11=(a08*a06);
+  a41=(a41+a11);
+  a42=(a08*a01);
+  a43=(a21*a03);
+  a00=cos(a00);
+  a44=(a43*a00);
+  a42=(a42-a44);
+  a44=(a04*a01);
+  a42=(a42+a44);
+  a44=(a08*a12);
+  a45=(a43*a24);
+  a46=(a44-a45);
+  a47=(a04*a12);
+  a46=(a46+a47);
+  a46=(a46/a02);
+  a42=(a42-a46);
+  a46=(a42/a39);
+  a09=(a09*a46);
+  a41=(a41+a09);
+  a10=(a10*a46);
+  a41=(a41+a10);
+  a41=(a01*a41);
+  a27=(a27*a03);
+  a27=(a27*a18);
+  a10=(a27*a20);
+  a09=(a10/a02);
+  a40=(a43*a40);
+  a09=(a09+a40);
+  a35=(a35*a03);
+  a35=(a35*a17);
+  a40=(a35*a05);
+  a48=(a40*a19);
+  a09=(a09-a48);
+  a31=(a31*a03);
+  a31=(a31*a18);
+  a18=(a31*a34);
+  a09=(a09-a18);
+  a06=(a43*a06);
+  a09=(a09-a06);
+  a22=(a22*a46);
+  a09=(a09-a22);
+  a09=(a00*a09);
+  a25=(a25*a14);
+  a25=(a25*a21);
+  a25=(a25*a03);
+  a25=(a25*a17);
+  a17=(a25*a05);
+  a03=(a17*a19);
+  a03=(a03/a02);
+  a18=(a18/a02);
+  a03=(a03-a18);
+  a06=(a06/a02);
+  a03=(a03-a06);
+  a03=(a03-a10);
+  a10=(a43*a13);
+  a03=(a03-a10);
+  a03=(a24*a03);
+  a09=(a09-a03);
+  a41=(a41+a09);
+  a07=(a07/a02);
+  a11=(a11/a02);
+  a07=(a07+a11);
+  a11=(a04*a13);
+  a07=(a07+a11);
+  a11=(a08*a13);
+  a07=(a07+a11);
+  a12=(a12*a07);
+  a41=(a41-a12);
+  if (res[0]!=0) res[0][0]=a41;
+  a41=(a00/a02);
+  a12=(a19*a41);
+  a25=(a25*a12);
+  a12=(a24*a19);
+  a35=(a35*a12);
+  a25=(a25-a35);
+  a05=(a05+a05);
+  a01=(a01/a02);
+  a04=(a04*a01);
+  a43=(a43*a41);
+  a04=(a04-a43);
+  a08=(a08*a01);
+  a04=(a04+a08);
+  a04=(a04+a47);
+  a04=(a04+a44);
+  a04=(a04-a45);
+  a05=(a05*a04);
+  a25=(a25+a05);
+  a05=(a19*a46);
+  a04=(a23*a05);
+  a36=(a36*a04);
+  a25=(a25+a36);
+  if (res[0]!=0) res[0][1]=a25;
+  a02=(a24/a02);
+  a02=(a27*a02);
+  a27=(a27*a00);
+  a02=(a02-a27);
+  a27=(a30*a46);
+  a28=(a28*a27);
+  a02=(a02+a28);
+  a26=(a26*a46);
+  a02=(a02-a26);
+  a16=(a16*a46);
+  a02=(a02-a16);
+  a37=(a37*a05);
+  a34=(a34*a46);
+  a32=(a32*a34);
+  a37=(a37+a32);
+  a30=(a30*a37);
+  a29=(a29*a46);
+  a13=(a13/a39);
+  a13=(a13*a42);
+  a15=(a15*a13);
+  a29=(a29-a15);
+  a23=(a23*a29);
+  a30=(a30-a23);
+  a30=(a30+a09);
+  a14=(a14*a30);
+  a02=(a02+a14);
+  a02=(a19*a02);
+  a17=(a17*a41);
+  a40=(a40*a24);
+  a17=(a17-a40);
+  a38=(a38*a46);
+  a17=(a17+a38);
+  a19=(a19+a19);
+  a33=(a33*a46);
+  a41=(a31*a41);
+  a31=(a31*a24);
+  a41=(a41+a31);
+  a33=(a33-a41);
+  a19=(a19*a33);
+  a17=(a17+a19);
+  a20=(a20*a17);
+  a02=(a02-a20);
+  if (res[0]!=0) res[0][2]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f47(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_alloc_mem(void) {
@@ -9182,7 +10019,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -9203,8 +10040,757 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses:(x[7],p[12])->(g) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_leaves:(x[7],p[13])->(g) */
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a12=(a09*a11);
+  a13=(a03+a12);
+  a14=cos(a13);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1]? arg[1][8] : 0;
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a03=sin(a03);
+  a18=(a18*a03);
+  a19=arg[1]? arg[1][6] : 0;
+  a20=(a09*a19);
+  a21=arg[1]? arg[1][9] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a13=sin(a13);
+  a20=(a20*a13);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a23=(a09*a20);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a18=(a18-a23);
+  a23=(a09*a06);
+  a24=(a23*a15);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a25=cos(a12);
+  a24=(a24*a25);
+  a18=(a18+a24);
+  a24=casadi_sq(a09);
+  a24=(a24*a06);
+  a26=(a24*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a12=sin(a12);
+  a26=(a26*a12);
+  a10=cos(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=2.;
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0]? arg[0][5] : 0;
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1]? arg[1][5] : 0;
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-2.;
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a25);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a25=(a00*a13);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a25=(a25-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a25=(a25-a19);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a11=(a23*a14);
+  a25=(a25+a11);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a22=(a24*a13);
+  a22=(a22*a27);
+  a25=(a25+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a13);
+  a26=(a26*a10);
+  a25=(a25+a26);
+  a05=(a05-a25);
+  a02=(a02*a03);
+  a08=(a08*a13);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a23=(a23*a13);
+  a01=(a01+a23);
+  a24=(a24*a27);
+  a24=(a24*a14);
+  a01=(a01-a24);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=(a02/a01);
+  a05=(a05-a02);
+  if (res[0]!=0) res[0][0]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f48(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_leaves_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_leaves_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_leaves_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_leaves_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_leaves_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_leaves_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_painleve_leaves_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_leaves_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_leaves_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_leaves_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_leaves_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_painleve_leaves_enabled:(x[7],p[13])->(conditions[3]) */
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=(1./a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a10=sin(a10);
+  a09=(a09*a10);
+  a10=cos(a09);
+  a08=(a08*a10);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a08=sin(a01);
+  a10=(a05*a08);
+  a06=(a06*a02);
+  a09=(a01+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a10=(a10-a11);
+  a07=(a07*a02);
+  a08=(a07*a08);
+  a10=(a10+a08);
+  a08=casadi_sq(a10);
+  a04=(a04-a08);
+  a08=(a03*a04);
+  a01=cos(a01);
+  a05=(a05*a01);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a03=(a03*a05);
+  a03=(a05*a03);
+  a08=(a08-a03);
+  a04=(a04/a08);
+  a05=(a05*a10);
+  a05=(a05/a08);
+  a05=(a05*a00);
+  a04=(a04+a05);
+  a04=(-a04);
+  if (res[0]!=0) res[0][1]=a04;
+  a04=-5.0000000000000000e-01;
+  a05=arg[1]? arg[1][12] : 0;
+  a04=(a04+a05);
+  if (res[0]!=0) res[0][2]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f49(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_leaves_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_leaves_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_leaves_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_leaves_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_leaves_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_leaves_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_painleve_leaves_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_leaves_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_leaves_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_leaves_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_leaves_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_painleve_leaves_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=cos(a00);
+  a02=arg[1]? arg[1][2] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02*a03);
+  a05=arg[0]? arg[0][5] : 0;
+  a06=casadi_sq(a05);
+  a07=(a04*a06);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=arg[1]? arg[1][8] : 0;
+  a10=(a08*a09);
+  a11=arg[1]? arg[1][0] : 0;
+  a10=(a10*a11);
+  a12=sin(a00);
+  a13=(a10*a12);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=arg[1]? arg[1][6] : 0;
+  a16=(a14*a15);
+  a17=arg[1]? arg[1][9] : 0;
+  a18=casadi_sq(a17);
+  a16=(a16*a18);
+  a19=arg[0]? arg[0][6] : 0;
+  a20=sin(a19);
+  a21=(a16*a20);
+  a13=(a13-a21);
+  a21=arg[1]? arg[1][4] : 0;
+  a22=(a21*a09);
+  a22=(a22*a03);
+  a23=(a14*a20);
+  a00=(a00+a23);
+  a24=sin(a00);
+  a25=(a22*a24);
+  a13=(a13-a25);
+  a09=(a09*a02);
+  a09=(a09*a03);
+  a25=(a09*a12);
+  a13=(a13+a25);
+  a25=casadi_sq(a21);
+  a26=(a14*a25);
+  a26=(a26*a03);
+  a26=(a26*a18);
+  a27=(a26*a20);
+  a13=(a13-a27);
+  a27=(a14*a21);
+  a28=(a27*a02);
+  a28=(a28*a03);
+  a28=(a28*a18);
+  a29=(a28*a20);
+  a30=cos(a23);
+  a31=(a29*a30);
+  a13=(a13+a31);
+  a31=casadi_sq(a14);
+  a31=(a31*a21);
+  a32=(a31*a02);
+  a32=(a32*a03);
+  a32=(a32*a18);
+  a23=sin(a23);
+  a33=(a32*a23);
+  a19=cos(a19);
+  a34=casadi_sq(a19);
+  a35=(a33*a34);
+  a13=(a13+a35);
+  a35=2.;
+  a35=(a35*a14);
+  a35=(a35*a21);
+  a36=(a35*a02);
+  a36=(a36*a03);
+  a36=(a36*a17);
+  a37=(a36*a05);
+  a38=(a37*a23);
+  a39=(a38*a19);
+  a13=(a13+a39);
+  a39=arg[1]? arg[1][5] : 0;
+  a39=(a39+a15);
+  a15=casadi_sq(a08);
+  a15=(a15*a11);
+  a39=(a39+a15);
+  a25=(a25*a03);
+  a39=(a39+a25);
+  a25=casadi_sq(a02);
+  a25=(a25*a03);
+  a39=(a39+a25);
+  a25=-2.;
+  a15=(a25*a21);
+  a15=(a15*a02);
+  a15=(a15*a03);
+  a02=(a15*a30);
+  a39=(a39+a02);
+  a13=(a13/a39);
+  a02=arg[1]? arg[1][11] : 0;
+  a40=(a13/a02);
+  a41=(a04*a40);
+  a08=(a08*a11);
+  a11=(a08*a40);
+  a41=(a41+a11);
+  a41=(a07-a41);
+  a11=(a08*a06);
+  a41=(a41+a11);
+  a42=(a08*a01);
+  a43=(a21*a03);
+  a00=cos(a00);
+  a44=(a43*a00);
+  a42=(a42-a44);
+  a44=(a04*a01);
+  a42=(a42+a44);
+  a44=(a08*a12);
+  a45=(a43*a24);
+  a46=(a44-a45);
+  a47=(a04*a12);
+  a46=(a46+a47);
+  a46=(a46/a02);
+  a42=(a42-a46);
+  a46=(a42/a39);
+  a09=(a09*a46);
+  a41=(a41+a09);
+  a10=(a10*a46);
+  a41=(a41+a10);
+  a41=(a01*a41);
+  a27=(a27*a03);
+  a27=(a27*a18);
+  a10=(a27*a20);
+  a09=(a10/a02);
+  a40=(a43*a40);
+  a09=(a09+a40);
+  a35=(a35*a03);
+  a35=(a35*a17);
+  a40=(a35*a05);
+  a48=(a40*a19);
+  a09=(a09-a48);
+  a31=(a31*a03);
+  a31=(a31*a18);
+  a18=(a31*a34);
+  a09=(a09-a18);
+  a06=(a43*a06);
+  a09=(a09-a06);
+  a22=(a22*a46);
+  a09=(a09-a22);
+  a09=(a00*a09);
+  a25=(a25*a14);
+  a25=(a25*a21);
+  a25=(a25*a03);
+  a25=(a25*a17);
+  a17=(a25*a05);
+  a03=(a17*a19);
+  a03=(a03/a02);
+  a18=(a18/a02);
+  a03=(a03-a18);
+  a06=(a06/a02);
+  a03=(a03-a06);
+  a03=(a03-a10);
+  a10=(a43*a13);
+  a03=(a03-a10);
+  a03=(a24*a03);
+  a09=(a09-a03);
+  a41=(a41+a09);
+  a07=(a07/a02);
+  a11=(a11/a02);
+  a07=(a07+a11);
+  a11=(a04*a13);
+  a07=(a07+a11);
+  a11=(a08*a13);
+  a07=(a07+a11);
+  a12=(a12*a07);
+  a41=(a41-a12);
+  if (res[0]!=0) res[0][0]=a41;
+  a41=(a00/a02);
+  a12=(a19*a41);
+  a25=(a25*a12);
+  a12=(a24*a19);
+  a35=(a35*a12);
+  a25=(a25-a35);
+  a05=(a05+a05);
+  a01=(a01/a02);
+  a04=(a04*a01);
+  a43=(a43*a41);
+  a04=(a04-a43);
+  a08=(a08*a01);
+  a04=(a04+a08);
+  a04=(a04+a47);
+  a04=(a04+a44);
+  a04=(a04-a45);
+  a05=(a05*a04);
+  a25=(a25+a05);
+  a05=(a19*a46);
+  a04=(a23*a05);
+  a36=(a36*a04);
+  a25=(a25+a36);
+  if (res[0]!=0) res[0][1]=a25;
+  a02=(a24/a02);
+  a02=(a27*a02);
+  a27=(a27*a00);
+  a02=(a02-a27);
+  a27=(a30*a46);
+  a28=(a28*a27);
+  a02=(a02+a28);
+  a26=(a26*a46);
+  a02=(a02-a26);
+  a16=(a16*a46);
+  a02=(a02-a16);
+  a37=(a37*a05);
+  a34=(a34*a46);
+  a32=(a32*a34);
+  a37=(a37+a32);
+  a30=(a30*a37);
+  a29=(a29*a46);
+  a13=(a13/a39);
+  a13=(a13*a42);
+  a15=(a15*a13);
+  a29=(a29-a15);
+  a23=(a23*a29);
+  a30=(a30-a23);
+  a30=(a30+a09);
+  a14=(a14*a30);
+  a02=(a02+a14);
+  a02=(a19*a02);
+  a17=(a17*a41);
+  a40=(a40*a24);
+  a17=(a17-a40);
+  a38=(a38*a46);
+  a17=(a17+a38);
+  a19=(a19+a19);
+  a33=(a33*a46);
+  a41=(a31*a41);
+  a31=(a31*a24);
+  a41=(a41+a31);
+  a33=(a33-a41);
+  a19=(a19*a33);
+  a17=(a17+a19);
+  a20=(a20*a17);
+  a02=(a02-a20);
+  if (res[0]!=0) res[0][2]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f50(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_leaves_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_leaves_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_leaves_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_neg_painleve_leaves_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_leaves_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_neg_painleve_leaves_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_neg_painleve_leaves_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_leaves_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_neg_painleve_leaves_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_leaves_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_leaves_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_neg_reverses:(x[7],p[13])->(g) */
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9215,7 +10801,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f51(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_alloc_mem(void) {
@@ -9301,8 +10887,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_reverses_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9594,7 +11180,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f46(arg, res, iw, w, mem);
+  return casadi_f52(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_alloc_mem(void) {
@@ -9659,7 +11245,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -9680,8 +11266,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_reverses_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -9693,7 +11279,7 @@ static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f47(arg, res, iw, w, mem);
+  return casadi_f53(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -9758,7 +11344,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -9779,8 +11365,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_sticks:(x[7],p[12])->(g) */
-static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_sticks:(x[7],p[13])->(g) */
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9791,7 +11377,7 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f48(arg, res, iw, w, mem);
+  return casadi_f54(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_alloc_mem(void) {
@@ -9877,8 +11463,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_sticks_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_sticks_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10047,7 +11633,7 @@ static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f49(arg, res, iw, w, mem);
+  return casadi_f55(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_alloc_mem(void) {
@@ -10112,7 +11698,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -10133,8 +11719,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_sticks_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_sticks_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -10146,7 +11732,7 @@ static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f50(arg, res, iw, w, mem);
+  return casadi_f56(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -10211,7 +11797,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -10232,8 +11818,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_stops_inconsistently:(x[7],p[12])->(g) */
-static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_stops_inconsistently:(x[7],p[13])->(g) */
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10244,7 +11830,7 @@ static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f51(arg, res, iw, w, mem);
+  return casadi_f57(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_alloc_mem(void) {
@@ -10330,8 +11916,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_work_by
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_stops_inconsistently_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_stops_inconsistently_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10635,7 +12221,7 @@ static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f52(arg, res, iw, w, mem);
+  return casadi_f58(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled_alloc_mem(void) {
@@ -10700,7 +12286,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -10721,8 +12307,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -10734,7 +12320,7 @@ static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f53(arg, res, iw, w, mem);
+  return casadi_f59(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
@@ -10799,7 +12385,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -10820,8 +12406,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_wor
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins:(x[7],p[12])->(g) */
-static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins:(x[7],p[13])->(g) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10987,7 +12573,7 @@ static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f54(arg, res, iw, w, mem);
+  return casadi_f60(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_alloc_mem(void) {
@@ -11073,8 +12659,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11147,7 +12733,7 @@ static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f55(arg, res, iw, w, mem);
+  return casadi_f61(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_alloc_mem(void) {
@@ -11212,7 +12798,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -11233,8 +12819,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
-static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11478,7 +13064,7 @@ static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f56(arg, res, iw, w, mem);
+  return casadi_f62(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -11543,7 +13129,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -11564,8 +13150,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve:(x[7],p[12])->(g) */
-static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve:(x[7],p[13])->(g) */
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11731,7 +13317,7 @@ static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f57(arg, res, iw, w, mem);
+  return casadi_f63(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_alloc_mem(void) {
@@ -11817,8 +13403,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_enabled:(x[7],p[13])->(conditions[3]) */
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11888,11 +13474,15 @@ static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(a04-a05);
   a04=(-a04);
   if (res[0]!=0) res[0][1]=a04;
+  a04=5.0000000000000000e-01;
+  a05=arg[1]? arg[1][12] : 0;
+  a04=(a04-a05);
+  if (res[0]!=0) res[0][2]=a04;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f58(arg, res, iw, w, mem);
+  return casadi_f64(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_alloc_mem(void) {
@@ -11957,7 +13547,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -11978,8 +13568,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
-static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12223,7 +13813,7 @@ static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f59(arg, res, iw, w, mem);
+  return casadi_f65(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_alloc_mem(void) {
@@ -12288,7 +13878,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -12309,8 +13899,757 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses:(x[7],p[12])->(g) */
-static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_leaves:(x[7],p[13])->(g) */
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][2] : 0;
+  a04=cos(a03);
+  a05=(a02*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a12=(a09*a11);
+  a13=(a03+a12);
+  a14=cos(a13);
+  a15=(a08*a14);
+  a05=(a05-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a07);
+  a17=(a16*a04);
+  a05=(a05+a17);
+  a17=arg[1]? arg[1][8] : 0;
+  a18=(a00*a17);
+  a18=(a18*a01);
+  a03=sin(a03);
+  a18=(a18*a03);
+  a19=arg[1]? arg[1][6] : 0;
+  a20=(a09*a19);
+  a21=arg[1]? arg[1][9] : 0;
+  a22=casadi_sq(a21);
+  a20=(a20*a22);
+  a20=(a20*a11);
+  a18=(a18-a20);
+  a20=(a06*a17);
+  a20=(a20*a07);
+  a13=sin(a13);
+  a20=(a20*a13);
+  a18=(a18-a20);
+  a20=(a17*a15);
+  a20=(a20*a07);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=casadi_sq(a06);
+  a23=(a09*a20);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a18=(a18-a23);
+  a23=(a09*a06);
+  a24=(a23*a15);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a24=(a24*a11);
+  a25=cos(a12);
+  a24=(a24*a25);
+  a18=(a18+a24);
+  a24=casadi_sq(a09);
+  a24=(a24*a06);
+  a26=(a24*a15);
+  a26=(a26*a07);
+  a26=(a26*a22);
+  a12=sin(a12);
+  a26=(a26*a12);
+  a10=cos(a10);
+  a27=casadi_sq(a10);
+  a26=(a26*a27);
+  a18=(a18+a26);
+  a26=2.;
+  a26=(a26*a09);
+  a26=(a26*a06);
+  a28=(a26*a15);
+  a28=(a28*a07);
+  a28=(a28*a21);
+  a29=arg[0]? arg[0][5] : 0;
+  a28=(a28*a29);
+  a28=(a28*a12);
+  a28=(a28*a10);
+  a18=(a18+a28);
+  a28=arg[1]? arg[1][5] : 0;
+  a28=(a28+a19);
+  a00=casadi_sq(a00);
+  a00=(a00*a01);
+  a28=(a28+a00);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=casadi_sq(a15);
+  a20=(a20*a07);
+  a28=(a28+a20);
+  a20=-2.;
+  a00=(a20*a06);
+  a00=(a00*a15);
+  a00=(a00*a07);
+  a00=(a00*a25);
+  a28=(a28+a00);
+  a18=(a18/a28);
+  a05=(a05*a18);
+  a28=casadi_sq(a29);
+  a00=(a08*a28);
+  a25=(a00*a13);
+  a15=(a02*a28);
+  a19=(a15*a03);
+  a25=(a25-a19);
+  a28=(a16*a28);
+  a19=(a28*a03);
+  a25=(a25-a19);
+  a23=(a23*a07);
+  a23=(a23*a22);
+  a23=(a23*a11);
+  a11=(a23*a14);
+  a25=(a25+a11);
+  a24=(a24*a07);
+  a24=(a24*a22);
+  a22=(a24*a13);
+  a22=(a22*a27);
+  a25=(a25+a22);
+  a26=(a26*a07);
+  a26=(a26*a21);
+  a26=(a26*a29);
+  a26=(a26*a13);
+  a26=(a26*a10);
+  a25=(a25+a26);
+  a05=(a05-a25);
+  a02=(a02*a03);
+  a08=(a08*a13);
+  a02=(a02-a08);
+  a16=(a16*a03);
+  a02=(a02+a16);
+  a02=(a02*a18);
+  a01=(a17*a01);
+  a17=(a17*a07);
+  a01=(a01+a17);
+  a15=(a15*a04);
+  a01=(a01+a15);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a28=(a28*a04);
+  a01=(a01+a28);
+  a23=(a23*a13);
+  a01=(a01+a23);
+  a24=(a24*a27);
+  a24=(a24*a14);
+  a01=(a01-a24);
+  a20=(a20*a09);
+  a20=(a20*a06);
+  a20=(a20*a07);
+  a20=(a20*a21);
+  a20=(a20*a29);
+  a20=(a20*a10);
+  a20=(a20*a14);
+  a01=(a01+a20);
+  a02=(a02-a01);
+  a01=arg[1]? arg[1][11] : 0;
+  a02=(a02/a01);
+  a05=(a05+a02);
+  if (res[0]!=0) res[0][0]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f66(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_leaves_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_leaves_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_leaves_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_leaves_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_painleve_leaves_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_painleve_leaves_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_painleve_leaves_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_painleve_leaves_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_painleve_leaves_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_leaves_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_leaves_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_painleve_leaves_enabled:(x[7],p[13])->(conditions[3]) */
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=(1./a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a10=sin(a10);
+  a09=(a09*a10);
+  a10=cos(a09);
+  a08=(a08*a10);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a08=sin(a01);
+  a10=(a05*a08);
+  a06=(a06*a02);
+  a09=(a01+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a10=(a10-a11);
+  a07=(a07*a02);
+  a08=(a07*a08);
+  a10=(a10+a08);
+  a08=casadi_sq(a10);
+  a04=(a04-a08);
+  a08=(a03*a04);
+  a01=cos(a01);
+  a05=(a05*a01);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a03=(a03*a05);
+  a03=(a05*a03);
+  a08=(a08-a03);
+  a04=(a04/a08);
+  a05=(a05*a10);
+  a05=(a05/a08);
+  a05=(a05*a00);
+  a04=(a04-a05);
+  a04=(-a04);
+  if (res[0]!=0) res[0][1]=a04;
+  a04=-5.0000000000000000e-01;
+  a05=arg[1]? arg[1][12] : 0;
+  a04=(a04+a05);
+  if (res[0]!=0) res[0][2]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f67(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_leaves_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_leaves_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_leaves_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_leaves_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_painleve_leaves_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_painleve_leaves_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_painleve_leaves_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_painleve_leaves_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_painleve_leaves_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_leaves_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_leaves_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_painleve_leaves_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=cos(a00);
+  a02=arg[1]? arg[1][2] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02*a03);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=arg[1]? arg[1][8] : 0;
+  a07=(a05*a06);
+  a08=arg[1]? arg[1][0] : 0;
+  a07=(a07*a08);
+  a09=sin(a00);
+  a10=(a07*a09);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[1]? arg[1][6] : 0;
+  a13=(a11*a12);
+  a14=arg[1]? arg[1][9] : 0;
+  a15=casadi_sq(a14);
+  a13=(a13*a15);
+  a16=arg[0]? arg[0][6] : 0;
+  a17=sin(a16);
+  a18=(a13*a17);
+  a10=(a10-a18);
+  a18=arg[1]? arg[1][4] : 0;
+  a19=(a18*a06);
+  a19=(a19*a03);
+  a20=(a11*a17);
+  a00=(a00+a20);
+  a21=sin(a00);
+  a22=(a19*a21);
+  a10=(a10-a22);
+  a06=(a06*a02);
+  a06=(a06*a03);
+  a22=(a06*a09);
+  a10=(a10+a22);
+  a22=casadi_sq(a18);
+  a23=(a11*a22);
+  a23=(a23*a03);
+  a23=(a23*a15);
+  a24=(a23*a17);
+  a10=(a10-a24);
+  a24=(a11*a18);
+  a25=(a24*a02);
+  a25=(a25*a03);
+  a25=(a25*a15);
+  a26=(a25*a17);
+  a27=cos(a20);
+  a28=(a26*a27);
+  a10=(a10+a28);
+  a28=casadi_sq(a11);
+  a28=(a28*a18);
+  a29=(a28*a02);
+  a29=(a29*a03);
+  a29=(a29*a15);
+  a20=sin(a20);
+  a30=(a29*a20);
+  a16=cos(a16);
+  a31=casadi_sq(a16);
+  a32=(a30*a31);
+  a10=(a10+a32);
+  a32=2.;
+  a32=(a32*a11);
+  a32=(a32*a18);
+  a33=(a32*a02);
+  a33=(a33*a03);
+  a33=(a33*a14);
+  a34=arg[0]? arg[0][5] : 0;
+  a35=(a33*a34);
+  a36=(a35*a20);
+  a37=(a36*a16);
+  a10=(a10+a37);
+  a37=arg[1]? arg[1][5] : 0;
+  a37=(a37+a12);
+  a12=casadi_sq(a05);
+  a12=(a12*a08);
+  a37=(a37+a12);
+  a22=(a22*a03);
+  a37=(a37+a22);
+  a22=casadi_sq(a02);
+  a22=(a22*a03);
+  a37=(a37+a22);
+  a22=-2.;
+  a12=(a22*a18);
+  a12=(a12*a02);
+  a12=(a12*a03);
+  a02=(a12*a27);
+  a37=(a37+a02);
+  a10=(a10/a37);
+  a02=arg[1]? arg[1][11] : 0;
+  a38=(a10/a02);
+  a39=(a04*a38);
+  a05=(a05*a08);
+  a08=(a05*a38);
+  a39=(a39+a08);
+  a08=casadi_sq(a34);
+  a40=(a04*a08);
+  a39=(a39+a40);
+  a41=(a05*a08);
+  a39=(a39+a41);
+  a42=(a05*a09);
+  a43=(a18*a03);
+  a44=(a43*a21);
+  a45=(a42-a44);
+  a46=(a04*a09);
+  a45=(a45+a46);
+  a45=(a45/a02);
+  a47=(a05*a01);
+  a00=cos(a00);
+  a48=(a43*a00);
+  a47=(a47-a48);
+  a48=(a04*a01);
+  a47=(a47+a48);
+  a45=(a45+a47);
+  a47=(a45/a37);
+  a06=(a06*a47);
+  a39=(a39+a06);
+  a07=(a07*a47);
+  a39=(a39+a07);
+  a39=(a01*a39);
+  a24=(a24*a03);
+  a24=(a24*a15);
+  a07=(a24*a17);
+  a06=(a07/a02);
+  a38=(a43*a38);
+  a06=(a06+a38);
+  a32=(a32*a03);
+  a32=(a32*a14);
+  a38=(a32*a34);
+  a48=(a38*a16);
+  a06=(a06+a48);
+  a28=(a28*a03);
+  a28=(a28*a15);
+  a15=(a28*a31);
+  a06=(a06+a15);
+  a08=(a43*a08);
+  a06=(a06+a08);
+  a19=(a19*a47);
+  a06=(a06+a19);
+  a06=(a00*a06);
+  a15=(a15/a02);
+  a22=(a22*a11);
+  a22=(a22*a18);
+  a22=(a22*a03);
+  a22=(a22*a14);
+  a14=(a22*a34);
+  a03=(a14*a16);
+  a03=(a03/a02);
+  a15=(a15-a03);
+  a08=(a08/a02);
+  a15=(a15+a08);
+  a15=(a15-a07);
+  a07=(a43*a10);
+  a15=(a15-a07);
+  a15=(a21*a15);
+  a06=(a06+a15);
+  a39=(a39-a06);
+  a15=(a04*a10);
+  a40=(a40/a02);
+  a41=(a41/a02);
+  a40=(a40+a41);
+  a15=(a15-a40);
+  a40=(a05*a10);
+  a15=(a15+a40);
+  a09=(a09*a15);
+  a39=(a39-a09);
+  if (res[0]!=0) res[0][0]=a39;
+  a34=(a34+a34);
+  a39=(a00/a02);
+  a43=(a43*a39);
+  a01=(a01/a02);
+  a04=(a04*a01);
+  a43=(a43-a04);
+  a05=(a05*a01);
+  a43=(a43-a05);
+  a43=(a43+a46);
+  a43=(a43+a42);
+  a43=(a43-a44);
+  a34=(a34*a43);
+  a43=(a16*a39);
+  a22=(a22*a43);
+  a43=(a21*a16);
+  a32=(a32*a43);
+  a22=(a22+a32);
+  a34=(a34-a22);
+  a22=(a16*a47);
+  a32=(a20*a22);
+  a33=(a33*a32);
+  a34=(a34+a33);
+  if (res[0]!=0) res[0][1]=a34;
+  a34=(a27*a47);
+  a25=(a25*a34);
+  a02=(a21/a02);
+  a02=(a24*a02);
+  a24=(a24*a00);
+  a02=(a02+a24);
+  a25=(a25-a02);
+  a23=(a23*a47);
+  a25=(a25-a23);
+  a13=(a13*a47);
+  a25=(a25-a13);
+  a35=(a35*a22);
+  a31=(a31*a47);
+  a29=(a29*a31);
+  a35=(a35+a29);
+  a27=(a27*a35);
+  a26=(a26*a47);
+  a10=(a10/a37);
+  a10=(a10*a45);
+  a12=(a12*a10);
+  a26=(a26-a12);
+  a20=(a20*a26);
+  a27=(a27-a20);
+  a27=(a27-a06);
+  a11=(a11*a27);
+  a25=(a25+a11);
+  a25=(a16*a25);
+  a36=(a36*a47);
+  a14=(a14*a39);
+  a38=(a38*a21);
+  a14=(a14+a38);
+  a36=(a36-a14);
+  a16=(a16+a16);
+  a39=(a28*a39);
+  a28=(a28*a21);
+  a39=(a39-a28);
+  a30=(a30*a47);
+  a39=(a39+a30);
+  a16=(a16*a39);
+  a36=(a36+a16);
+  a17=(a17*a36);
+  a25=(a25-a17);
+  if (res[0]!=0) res[0][2]=a25;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f68(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_leaves_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_leaves_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_leaves_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_stance_slip_pos_painleve_leaves_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_painleve_leaves_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_stance_slip_pos_painleve_leaves_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_stance_slip_pos_painleve_leaves_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_painleve_leaves_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_stance_slip_pos_painleve_leaves_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_leaves_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_leaves_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_stance_slip_pos_reverses:(x[7],p[13])->(g) */
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12321,7 +14660,7 @@ static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f60(arg, res, iw, w, mem);
+  return casadi_f69(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_alloc_mem(void) {
@@ -12407,8 +14746,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_reverses_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12701,7 +15040,7 @@ static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f61(arg, res, iw, w, mem);
+  return casadi_f70(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_alloc_mem(void) {
@@ -12766,7 +15105,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -12787,8 +15126,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_reverses_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -12800,7 +15139,7 @@ static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f62(arg, res, iw, w, mem);
+  return casadi_f71(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -12865,7 +15204,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -12886,8 +15225,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_sticks:(x[7],p[12])->(g) */
-static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_sticks:(x[7],p[13])->(g) */
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12898,7 +15237,7 @@ static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f63(arg, res, iw, w, mem);
+  return casadi_f72(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_alloc_mem(void) {
@@ -12984,8 +15323,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_sticks_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_sticks_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13154,7 +15493,7 @@ static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f64(arg, res, iw, w, mem);
+  return casadi_f73(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_alloc_mem(void) {
@@ -13219,7 +15558,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -13240,8 +15579,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_sticks_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_sticks_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -13253,7 +15592,7 @@ static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f65(arg, res, iw, w, mem);
+  return casadi_f74(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -13318,7 +15657,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -13339,8 +15678,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_stops_inconsistently:(x[7],p[12])->(g) */
-static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_stops_inconsistently:(x[7],p[13])->(g) */
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13351,7 +15690,7 @@ static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f66(arg, res, iw, w, mem);
+  return casadi_f75(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_alloc_mem(void) {
@@ -13437,8 +15776,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_work_by
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_stops_inconsistently_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_stops_inconsistently_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13743,7 +16082,7 @@ static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f67(arg, res, iw, w, mem);
+  return casadi_f76(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled_alloc_mem(void) {
@@ -13808,7 +16147,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -13829,8 +16168,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -13842,7 +16181,7 @@ static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f68(arg, res, iw, w, mem);
+  return casadi_f77(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
@@ -13907,7 +16246,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -13928,8 +16267,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_wor
   return 0;
 }
 
-/* dsac_params_to_groups:(p[12])->(groups[9]) */
-static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_params_to_groups:(p[13])->(groups[10]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13968,11 +16307,13 @@ static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][7]=a3;
   a3=arg[0]? arg[0][11] : 0;
   if (res[0]!=0) res[0][8]=a3;
+  a3=arg[0]? arg[0][12] : 0;
+  if (res[0]!=0) res[0][9]=a3;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f69(arg, res, iw, w, mem);
+  return casadi_f78(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups_alloc_mem(void) {
@@ -14035,7 +16376,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_params_to_groups_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_params_to_groups_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -14056,8 +16397,8 @@ CASADI_SYMBOL_EXPORT int dsac_params_to_groups_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_reset_impact:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14153,7 +16494,7 @@ static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f70(arg, res, iw, w, mem);
+  return casadi_f79(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_alloc_mem(void) {
@@ -14239,8 +16580,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_reset_impact_jac:(x[7],p[12])->(dxplus_dx[7x7,9nz]) */
-static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_jac:(x[7],p[13])->(dxplus_dx[7x7,9nz]) */
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14385,7 +16726,7 @@ static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f71(arg, res, iw, w, mem);
+  return casadi_f80(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_alloc_mem(void) {
@@ -14450,7 +16791,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_jac_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -14471,8 +16812,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_reset_impact_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_neg:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14702,7 +17043,7 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f72(arg, res, iw, w, mem);
+  return casadi_f81(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_alloc_mem(void) {
@@ -14788,8 +17129,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_impact_slip_neg_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_neg_jac:(x[7],p[13])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15708,7 +18049,7 @@ static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f73(arg, res, iw, w, mem);
+  return casadi_f82(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_alloc_mem(void) {
@@ -15773,7 +18114,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15794,8 +18135,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_reset_impact_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_pos:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16025,7 +18366,7 @@ static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f74(arg, res, iw, w, mem);
+  return casadi_f83(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_alloc_mem(void) {
@@ -16111,8 +18452,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_impact_slip_pos_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_pos_jac:(x[7],p[13])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17031,7 +19372,7 @@ static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f75(arg, res, iw, w, mem);
+  return casadi_f84(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_alloc_mem(void) {
@@ -17096,7 +19437,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -17117,8 +19458,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_reset_motor_phase:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17141,7 +19482,7 @@ static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f76(arg, res, iw, w, mem);
+  return casadi_f85(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_alloc_mem(void) {
@@ -17227,8 +19568,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_reset_motor_phase_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17246,7 +19587,7 @@ static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f77(arg, res, iw, w, mem);
+  return casadi_f86(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_alloc_mem(void) {
@@ -17311,7 +19652,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -17332,8 +19673,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_neg:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17356,7 +19697,7 @@ static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f78(arg, res, iw, w, mem);
+  return casadi_f87(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_alloc_mem(void) {
@@ -17442,8 +19783,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_neg_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17461,7 +19802,7 @@ static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f79(arg, res, iw, w, mem);
+  return casadi_f88(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -17526,7 +19867,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_neg_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -17547,8 +19888,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_pos:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17571,7 +19912,7 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f80(arg, res, iw, w, mem);
+  return casadi_f89(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_alloc_mem(void) {
@@ -17657,8 +19998,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_pos_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17676,7 +20017,7 @@ static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f81(arg, res, iw, w, mem);
+  return casadi_f90(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -17741,7 +20082,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_pos_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -17762,8 +20103,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_reset_release:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17786,7 +20127,7 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f82(arg, res, iw, w, mem);
+  return casadi_f91(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_alloc_mem(void) {
@@ -17872,8 +20213,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_reset_release_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17891,7 +20232,7 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f83(arg, res, iw, w, mem);
+  return casadi_f92(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_alloc_mem(void) {
@@ -17956,7 +20297,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_jac_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -17977,8 +20318,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_neg:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18200,7 +20541,7 @@ static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f84(arg, res, iw, w, mem);
+  return casadi_f93(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_alloc_mem(void) {
@@ -18286,8 +20627,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_neg_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_neg_jac:(x[7],p[13])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19193,7 +21534,7 @@ static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f85(arg, res, iw, w, mem);
+  return casadi_f94(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -19258,7 +21599,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_neg_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -19279,8 +21620,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_pos:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19502,7 +21843,7 @@ static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f86(arg, res, iw, w, mem);
+  return casadi_f95(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_alloc_mem(void) {
@@ -19588,8 +21929,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_pos_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_pos_jac:(x[7],p[13])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20495,7 +22836,7 @@ static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f87(arg, res, iw, w, mem);
+  return casadi_f96(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -20560,7 +22901,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_pos_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -20581,8 +22922,223 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_begins:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_painleve_flight_consistent:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f97(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_painleve_flight_consistent_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_painleve_flight_consistent_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_painleve_flight_consistent_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_painleve_flight_consistent_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_painleve_flight_consistent_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_painleve_flight_consistent_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_painleve_flight_consistent_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_painleve_flight_consistent_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_painleve_flight_consistent_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_painleve_flight_consistent_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_painleve_flight_consistent_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_painleve_flight_consistent_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f98(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_painleve_flight_consistent_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_painleve_flight_consistent_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_painleve_flight_consistent_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_painleve_flight_consistent_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_painleve_flight_consistent_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_painleve_flight_consistent_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_painleve_flight_consistent_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_painleve_flight_consistent_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_painleve_flight_consistent_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_painleve_flight_consistent_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_painleve_flight_consistent_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s16;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_neg_begins:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20605,7 +23161,7 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f88(arg, res, iw, w, mem);
+  return casadi_f99(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_alloc_mem(void) {
@@ -20691,8 +23247,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_begins_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_begins_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -20710,7 +23266,7 @@ static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f89(arg, res, iw, w, mem);
+  return casadi_f100(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -20775,7 +23331,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -20796,8 +23352,223 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_painleve_leaves:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f101(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_painleve_leaves_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_painleve_leaves_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_painleve_leaves_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_painleve_leaves_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_painleve_leaves_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_painleve_leaves_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_neg_painleve_leaves_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_painleve_leaves_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_painleve_leaves_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_painleve_leaves_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_painleve_leaves_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_neg_painleve_leaves_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f102(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_painleve_leaves_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_painleve_leaves_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_painleve_leaves_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_neg_painleve_leaves_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_painleve_leaves_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_neg_painleve_leaves_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_neg_painleve_leaves_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_painleve_leaves_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_neg_painleve_leaves_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_painleve_leaves_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_painleve_leaves_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s16;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_neg_reverses:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20820,7 +23591,7 @@ static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f90(arg, res, iw, w, mem);
+  return casadi_f103(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_alloc_mem(void) {
@@ -20906,8 +23677,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_reverses_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_reverses_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -20925,7 +23696,7 @@ static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f91(arg, res, iw, w, mem);
+  return casadi_f104(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -20990,7 +23761,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -21011,8 +23782,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_sticks:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21035,7 +23806,7 @@ static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f92(arg, res, iw, w, mem);
+  return casadi_f105(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_alloc_mem(void) {
@@ -21121,8 +23892,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_sticks_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_sticks_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21140,7 +23911,7 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f93(arg, res, iw, w, mem);
+  return casadi_f106(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -21205,7 +23976,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -21226,8 +23997,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_begins:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_begins:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21250,7 +24021,7 @@ static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f94(arg, res, iw, w, mem);
+  return casadi_f107(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_alloc_mem(void) {
@@ -21336,8 +24107,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_begins_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_begins_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21355,7 +24126,7 @@ static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f95(arg, res, iw, w, mem);
+  return casadi_f108(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -21420,7 +24191,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -21441,8 +24212,223 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_painleve_leaves:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  a0=arg[0]? arg[0][6] : 0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f109(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_painleve_leaves_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_painleve_leaves_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_painleve_leaves_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_painleve_leaves_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_painleve_leaves_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_painleve_leaves_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_pos_painleve_leaves_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_painleve_leaves_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_painleve_leaves_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_painleve_leaves_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_painleve_leaves_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_pos_painleve_leaves_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f110(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_painleve_leaves_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_painleve_leaves_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_painleve_leaves_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_stance_slip_pos_painleve_leaves_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_painleve_leaves_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_stance_slip_pos_painleve_leaves_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_stance_slip_pos_painleve_leaves_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_painleve_leaves_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_stance_slip_pos_painleve_leaves_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_painleve_leaves_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_painleve_leaves_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s16;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_stance_slip_pos_reverses:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21465,7 +24451,7 @@ static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f96(arg, res, iw, w, mem);
+  return casadi_f111(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_alloc_mem(void) {
@@ -21551,8 +24537,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_reverses_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_reverses_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21570,7 +24556,7 @@ static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f97(arg, res, iw, w, mem);
+  return casadi_f112(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -21635,7 +24621,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -21656,8 +24642,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_sticks:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21680,7 +24666,7 @@ static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f98(arg, res, iw, w, mem);
+  return casadi_f113(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_alloc_mem(void) {
@@ -21766,8 +24752,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_sticks_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_sticks_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21785,7 +24771,7 @@ static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f99(arg, res, iw, w, mem);
+  return casadi_f114(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -21850,7 +24836,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -21871,8 +24857,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_scales:(p[12])->(length_time_mass[3]) */
-static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_scales:(p[13])->(length_time_mass[3]) */
+static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21890,7 +24876,7 @@ static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f100(arg, res, iw, w, mem);
+  return casadi_f115(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales_alloc_mem(void) {
@@ -21974,8 +24960,8 @@ CASADI_SYMBOL_EXPORT int dsac_scales_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* dsac_section_phase_from_state:(x[7],p[12])->(s[2]) */
-static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_from_state:(x[7],p[13])->(s[2]) */
+static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21988,7 +24974,7 @@ static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f101(arg, res, iw, w, mem);
+  return casadi_f116(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_alloc_mem(void) {
@@ -22053,7 +25039,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_from_state_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_from_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -22074,8 +25060,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_section_phase_search_box:(p[12])->(low[2],high[2]) */
-static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_search_box:(p[13])->(low[2],high[2]) */
+static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22095,7 +25081,7 @@ static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f102(arg, res, iw, w, mem);
+  return casadi_f117(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_alloc_mem(void) {
@@ -22159,8 +25145,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_search_box_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_search_box_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s9;
+    case 0: return casadi_s10;
+    case 1: return casadi_s10;
     default: return 0;
   }
 }
@@ -22181,8 +25167,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_section_phase_to_state:(s[2],p[12])->(x[7]) */
-static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_to_state:(s[2],p[13])->(x[7]) */
+static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22204,7 +25190,7 @@ static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f103(arg, res, iw, w, mem);
+  return casadi_f118(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_alloc_mem(void) {
@@ -22261,7 +25247,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_phase_to_state_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_to_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -22290,8 +25276,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_section_release_from_state:(x[7],p[12])->(s[3]) */
-static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_from_state:(x[7],p[13])->(s[3]) */
+static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22306,7 +25292,7 @@ static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f104(arg, res, iw, w, mem);
+  return casadi_f119(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_alloc_mem(void) {
@@ -22392,8 +25378,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_section_release_search_box:(p[12])->(low[3],high[3]) */
-static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_search_box:(p[13])->(low[3],high[3]) */
+static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22417,7 +25403,7 @@ static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f105(arg, res, iw, w, mem);
+  return casadi_f120(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_alloc_mem(void) {
@@ -22503,8 +25489,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_section_release_sliding_from_state:(x[7],p[12])->(s[4]) */
-static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_from_state:(x[7],p[13])->(s[4]) */
+static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22521,7 +25507,7 @@ static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f106(arg, res, iw, w, mem);
+  return casadi_f121(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_alloc_mem(void) {
@@ -22586,7 +25572,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_from_state_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_from_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -22607,8 +25593,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_work_bytes(casa
   return 0;
 }
 
-/* dsac_section_release_sliding_search_box:(p[12])->(low[4],high[4]) */
-static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_search_box:(p[13])->(low[4],high[4]) */
+static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22641,7 +25627,7 @@ static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f107(arg, res, iw, w, mem);
+  return casadi_f122(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_alloc_mem(void) {
@@ -22705,8 +25691,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_search_box_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_search_box_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
-    case 1: return casadi_s16;
+    case 0: return casadi_s17;
+    case 1: return casadi_s17;
     default: return 0;
   }
 }
@@ -22727,8 +25713,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_work_bytes(casa
   return 0;
 }
 
-/* dsac_section_release_sliding_to_state:(s[4],p[12])->(x[7]) */
-static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_to_state:(s[4],p[13])->(x[7]) */
+static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22751,7 +25737,7 @@ static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f108(arg, res, iw, w, mem);
+  return casadi_f123(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_alloc_mem(void) {
@@ -22808,7 +25794,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_release_sliding_to_state_name_out(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_to_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s17;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -22837,8 +25823,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_work_bytes(casadi
   return 0;
 }
 
-/* dsac_section_release_to_state:(s[3],p[12])->(x[7]) */
-static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_to_state:(s[3],p[13])->(x[7]) */
+static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22860,7 +25846,7 @@ static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f109(arg, res, iw, w, mem);
+  return casadi_f124(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_alloc_mem(void) {
@@ -22946,8 +25932,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_stance_base:(x[7],p[12])->(base[6]) */
-static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_base:(x[7],p[13])->(base[6]) */
+static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22968,7 +25954,7 @@ static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f110(arg, res, iw, w, mem);
+  return casadi_f125(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base_alloc_mem(void) {
@@ -23054,8 +26040,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_base_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_stance_bias:(x[7],p[12])->(h[3]) */
-static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_bias:(x[7],p[13])->(h[3]) */
+static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23190,7 +26176,7 @@ static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f111(arg, res, iw, w, mem);
+  return casadi_f126(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias_alloc_mem(void) {
@@ -23276,8 +26262,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_bias_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_stance_contact_force:(x[7],p[12])->(lambda[2],lambda_nt[2]) */
-static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_contact_force:(x[7],p[13])->(lambda[2],lambda_nt[2]) */
+static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23443,7 +26429,7 @@ static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f112(arg, res, iw, w, mem);
+  return casadi_f127(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_alloc_mem(void) {
@@ -23509,8 +26495,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_contact_force_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s9;
+    case 0: return casadi_s10;
+    case 1: return casadi_s10;
     default: return 0;
   }
 }
@@ -23531,8 +26517,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_drawing:(x[7],p[12])->(points[10]) */
-static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_drawing:(x[7],p[13])->(points[10]) */
+static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23580,7 +26566,7 @@ static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f113(arg, res, iw, w, mem);
+  return casadi_f128(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_drawing_alloc_mem(void) {
@@ -23645,7 +26631,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_drawing_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -23666,8 +26652,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_drawing_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_stance_energy:(x[7],p[12])->(E) */
-static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_energy:(x[7],p[13])->(E) */
+static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23827,7 +26813,7 @@ static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f114(arg, res, iw, w, mem);
+  return casadi_f129(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy_alloc_mem(void) {
@@ -23913,8 +26899,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_energy_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_stance_kinematics:(x[7],p[12])->(bodies[12]) */
-static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_kinematics:(x[7],p[13])->(bodies[12]) */
+static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23990,7 +26976,7 @@ static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f115(arg, res, iw, w, mem);
+  return casadi_f130(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_alloc_mem(void) {
@@ -24055,7 +27041,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_kinematics_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -24076,8 +27062,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_stance_mass_matrix:(x[7],p[12])->(M[3x3]) */
-static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_mass_matrix:(x[7],p[13])->(M[3x3]) */
+static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24145,7 +27131,7 @@ static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f116(arg, res, iw, w, mem);
+  return casadi_f131(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_alloc_mem(void) {
@@ -24210,7 +27196,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_mass_matrix_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -24231,8 +27217,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_stance_max_duration:(p[12])->(T_max) */
-static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_max_duration:(p[13])->(T_max) */
+static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24245,7 +27231,7 @@ static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f117(arg, res, iw, w, mem);
+  return casadi_f132(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_alloc_mem(void) {
@@ -24329,8 +27315,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_motor:(x[7],p[12])->(torque,power) */
-static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_motor:(x[7],p[13])->(torque,power) */
+static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24445,7 +27431,7 @@ static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f118(arg, res, iw, w, mem);
+  return casadi_f133(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor_alloc_mem(void) {
@@ -24533,8 +27519,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_motor_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_stance_rhs:(x[7],p[12])->(xdot[7]) */
-static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_rhs:(x[7],p[13])->(xdot[7]) */
+static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24640,7 +27626,7 @@ static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f119(arg, res, iw, w, mem);
+  return casadi_f134(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_alloc_mem(void) {
@@ -24726,8 +27712,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_stance_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_rhs_nd:(xhat[7],groups[10])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24944,7 +27930,7 @@ static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f120(arg, res, iw, w, mem);
+  return casadi_f135(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_alloc_mem(void) {
@@ -25003,7 +27989,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_rhs_nd_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -25011,7 +27997,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_in(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s9;
+    case 1: return casadi_s10;
     default: return 0;
   }
 }
@@ -25032,8 +28018,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_stance_slip_neg_base:(x[7],p[12])->(base[6]) */
-static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_base:(x[7],p[13])->(base[6]) */
+static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25054,7 +28040,7 @@ static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f121(arg, res, iw, w, mem);
+  return casadi_f136(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_alloc_mem(void) {
@@ -25140,8 +28126,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_neg_bias:(x[7],p[12])->(h[3]) */
-static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_bias:(x[7],p[13])->(h[3]) */
+static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25276,7 +28262,7 @@ static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f122(arg, res, iw, w, mem);
+  return casadi_f137(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_alloc_mem(void) {
@@ -25362,8 +28348,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_neg_contact_force:(x[7],p[12])->(lambda[2],lambda_nt[2]) */
-static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_contact_force:(x[7],p[13])->(lambda[2],lambda_nt[2]) */
+static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25657,7 +28643,7 @@ static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f123(arg, res, iw, w, mem);
+  return casadi_f138(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_alloc_mem(void) {
@@ -25723,8 +28709,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_contact_force_sparsi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s9;
+    case 0: return casadi_s10;
+    case 1: return casadi_s10;
     default: return 0;
   }
 }
@@ -25745,8 +28731,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_stance_slip_neg_drawing:(x[7],p[12])->(points[10]) */
-static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_drawing:(x[7],p[13])->(points[10]) */
+static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25794,7 +28780,7 @@ static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f124(arg, res, iw, w, mem);
+  return casadi_f139(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_alloc_mem(void) {
@@ -25859,7 +28845,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_drawing_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -25880,8 +28866,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_stance_slip_neg_energy:(x[7],p[12])->(E) */
-static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_energy:(x[7],p[13])->(E) */
+static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26041,7 +29027,7 @@ static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f125(arg, res, iw, w, mem);
+  return casadi_f140(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_alloc_mem(void) {
@@ -26127,8 +29113,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_neg_kinematics:(x[7],p[12])->(bodies[12]) */
-static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_kinematics:(x[7],p[13])->(bodies[12]) */
+static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26204,7 +29190,7 @@ static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f126(arg, res, iw, w, mem);
+  return casadi_f141(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_alloc_mem(void) {
@@ -26269,7 +29255,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_kinematics_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -26290,8 +29276,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_stance_slip_neg_mass_matrix:(x[7],p[12])->(M[3x3]) */
-static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_mass_matrix:(x[7],p[13])->(M[3x3]) */
+static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26359,7 +29345,7 @@ static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f127(arg, res, iw, w, mem);
+  return casadi_f142(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_alloc_mem(void) {
@@ -26424,7 +29410,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_mass_matrix_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -26445,8 +29431,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_slip_neg_max_duration:(p[12])->(T_max) */
-static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_max_duration:(p[13])->(T_max) */
+static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26459,7 +29445,7 @@ static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f128(arg, res, iw, w, mem);
+  return casadi_f143(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_alloc_mem(void) {
@@ -26543,8 +29529,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_stance_slip_neg_motor:(x[7],p[12])->(torque,power) */
-static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_motor:(x[7],p[13])->(torque,power) */
+static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26869,7 +29855,7 @@ static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f129(arg, res, iw, w, mem);
+  return casadi_f144(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_alloc_mem(void) {
@@ -26957,8 +29943,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_stance_slip_neg_rhs:(x[7],p[12])->(xdot[7]) */
-static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_rhs:(x[7],p[13])->(xdot[7]) */
+static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27268,7 +30254,7 @@ static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f130(arg, res, iw, w, mem);
+  return casadi_f145(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_alloc_mem(void) {
@@ -27354,8 +30340,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_slip_neg_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_rhs_nd:(xhat[7],groups[10])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27701,7 +30687,7 @@ static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f131(arg, res, iw, w, mem);
+  return casadi_f146(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_alloc_mem(void) {
@@ -27760,7 +30746,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_rhs_nd_name_out(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -27768,7 +30754,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_nd_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s9;
+    case 1: return casadi_s10;
     default: return 0;
   }
 }
@@ -27789,8 +30775,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_neg_state_scale:(p[12])->(scale[7]) */
-static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_state_scale:(p[13])->(scale[7]) */
+static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27810,7 +30796,7 @@ static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f132(arg, res, iw, w, mem);
+  return casadi_f147(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_alloc_mem(void) {
@@ -27894,8 +30880,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_slip_pos_base:(x[7],p[12])->(base[6]) */
-static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_base:(x[7],p[13])->(base[6]) */
+static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27916,7 +30902,7 @@ static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f133(arg, res, iw, w, mem);
+  return casadi_f148(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_alloc_mem(void) {
@@ -28002,8 +30988,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_pos_bias:(x[7],p[12])->(h[3]) */
-static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_bias:(x[7],p[13])->(h[3]) */
+static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28138,7 +31124,7 @@ static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f134(arg, res, iw, w, mem);
+  return casadi_f149(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_alloc_mem(void) {
@@ -28224,8 +31210,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_pos_contact_force:(x[7],p[12])->(lambda[2],lambda_nt[2]) */
-static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_contact_force:(x[7],p[13])->(lambda[2],lambda_nt[2]) */
+static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28520,7 +31506,7 @@ static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f135(arg, res, iw, w, mem);
+  return casadi_f150(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_alloc_mem(void) {
@@ -28586,8 +31572,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_contact_force_sparsi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s9;
+    case 0: return casadi_s10;
+    case 1: return casadi_s10;
     default: return 0;
   }
 }
@@ -28608,8 +31594,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_stance_slip_pos_drawing:(x[7],p[12])->(points[10]) */
-static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_drawing:(x[7],p[13])->(points[10]) */
+static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28657,7 +31643,7 @@ static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f136(arg, res, iw, w, mem);
+  return casadi_f151(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_alloc_mem(void) {
@@ -28722,7 +31708,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_drawing_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -28743,8 +31729,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_stance_slip_pos_energy:(x[7],p[12])->(E) */
-static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_energy:(x[7],p[13])->(E) */
+static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28904,7 +31890,7 @@ static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f137(arg, res, iw, w, mem);
+  return casadi_f152(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_alloc_mem(void) {
@@ -28990,8 +31976,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_pos_kinematics:(x[7],p[12])->(bodies[12]) */
-static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_kinematics:(x[7],p[13])->(bodies[12]) */
+static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29067,7 +32053,7 @@ static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f138(arg, res, iw, w, mem);
+  return casadi_f153(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_alloc_mem(void) {
@@ -29132,7 +32118,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_kinematics_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -29153,8 +32139,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_stance_slip_pos_mass_matrix:(x[7],p[12])->(M[3x3]) */
-static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_mass_matrix:(x[7],p[13])->(M[3x3]) */
+static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29222,7 +32208,7 @@ static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f139(arg, res, iw, w, mem);
+  return casadi_f154(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_alloc_mem(void) {
@@ -29287,7 +32273,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_mass_matrix_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -29308,8 +32294,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_slip_pos_max_duration:(p[12])->(T_max) */
-static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_max_duration:(p[13])->(T_max) */
+static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29322,7 +32308,7 @@ static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f140(arg, res, iw, w, mem);
+  return casadi_f155(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_alloc_mem(void) {
@@ -29406,8 +32392,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_stance_slip_pos_motor:(x[7],p[12])->(torque,power) */
-static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_motor:(x[7],p[13])->(torque,power) */
+static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29732,7 +32718,7 @@ static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f141(arg, res, iw, w, mem);
+  return casadi_f156(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_alloc_mem(void) {
@@ -29820,8 +32806,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_stance_slip_pos_rhs:(x[7],p[12])->(xdot[7]) */
-static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_rhs:(x[7],p[13])->(xdot[7]) */
+static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30131,7 +33117,7 @@ static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f142(arg, res, iw, w, mem);
+  return casadi_f157(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_alloc_mem(void) {
@@ -30217,8 +33203,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_slip_pos_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_rhs_nd:(xhat[7],groups[10])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30565,7 +33551,7 @@ static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f143(arg, res, iw, w, mem);
+  return casadi_f158(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_alloc_mem(void) {
@@ -30624,7 +33610,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_rhs_nd_name_out(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -30632,7 +33618,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_nd_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s9;
+    case 1: return casadi_s10;
     default: return 0;
   }
 }
@@ -30653,8 +33639,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_pos_state_scale:(p[12])->(scale[7]) */
-static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_state_scale:(p[13])->(scale[7]) */
+static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30674,7 +33660,7 @@ static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f144(arg, res, iw, w, mem);
+  return casadi_f159(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_alloc_mem(void) {
@@ -30758,8 +33744,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_state_scale:(p[12])->(scale[7]) */
-static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_state_scale:(p[13])->(scale[7]) */
+static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30779,7 +33765,7 @@ static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f145(arg, res, iw, w, mem);
+  return casadi_f160(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale_alloc_mem(void) {
