@@ -159,3 +159,24 @@ def test_continuation_in_mu_finds_the_smallest_friction_of_a_stable_climb(dsac):
     assert above.max_abs_multiplier < 1 < below.max_abs_multiplier
     lead = max(above.multipliers, key=abs)
     assert abs(lead.imag) > 0.1
+
+
+@pytest.mark.parametrize("reading, stepper, event", [(1, "keep_contact", "stance_slip_pos_painleve_leaves"),
+                                                     (2, "leave", "stance_painleve_flight_consistent")])
+def test_painleves_readings_match_the_time_stepper_at_mu_10(dsac, reading, stepper, event):
+    """mu = 10: where the sticking force reaches the cone the slip mode's compliance is negative.
+    Reading 1 keeps contact until the cone and then leaves, reading 2 leaves as soon as flight is
+    consistent; each is named in the events and its gait's climb per leap equals the Moreau-Jean
+    time-stepper's matching reading (an independent method) to the stepper's O(h) error."""
+    from climb.planner.sim.simulate import simulate_leaps
+    from climb.planner.sim.timestepping import simulate_timestepping
+    p = dsac.with_params({"I1": 1e-3, "omega": 10, "mu_wall": 10, "painleve": reading})
+    out, tr, sec = simulate_leaps(dsac, "release_sliding", p, 30)
+    assert out["outcome"] == "completed" and any(e["guard"] == event for e in out["events"])
+    ys = [e.x_plus[1] for e in tr.events if e.guard in sec.members]
+    ev_climb = np.mean(np.diff(ys)[-10:])
+    run = simulate_timestepping("dsac", {"I1": 1e-3, "omega": 10, "mu_wall": 10}, h=1.25e-4, leaps=30,
+                                reading=stepper, start=out["start"], section="release_sliding")
+    assert len(run.releases) == 30
+    ts_climb = np.mean(run.climb_per_leap[-10:])
+    assert ev_climb == pytest.approx(ts_climb, abs=1e-4)
