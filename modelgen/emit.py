@@ -116,6 +116,10 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
         if gd.family is not None:
             # the spec guard it copies into a derived contact mode: sections and stops count the family
             desc["guards"][gname]["family"] = gd.family
+    if getattr(spec, "touches", None):
+        # other points that may touch surfaces (modelgen.touches): the reading's parameter and per
+        # point and surface the guard of each phase, whose value is the gap (planner.sim.touches)
+        desc["touches"] = {"check": spec.touches["check"], "pairs": spec.touches["pairs"]}
     for gname, gd in spec.guards.items():
         if gd.outcome is None:
             rs = spec.resets[gd.reset]

@@ -224,6 +224,8 @@ class Spec:
     raw: dict
     drawing: object = None     # modelgen.drawing.Drawing of the [drawing] section, or None
     surfaces: dict = field(default_factory=dict)
+    # further points that may touch surfaces (modelgen.touches): {"check", "surfaces", "points", "pairs"} or None
+    touches: object = None
 
     @property
     def param_names(self):

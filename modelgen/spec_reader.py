@@ -20,6 +20,7 @@ from . import units as U
 from .drawing import read_drawing
 from .safe_expr import ExpressionError, parse_expression
 from .friction import expand_friction
+from .touches import expand_touches, read_touches
 from .spec import (_FUNCTIONS, UNBOUNDED, Body, Contact, Coordinate, Flip, Group, Guard, Parameter, Phase, Reset,
                    Section, Spec, SpecError, Surface, in_range, parse_range)
 
@@ -138,7 +139,7 @@ def _d(t):
 
 _KNOWN_TOP = {"model", "parameters", "coordinates", "clock", "prescribed", "gravity", "bodies",
               "springs", "dampers", "forces", "contacts", "phases", "guards", "resets", "flips",
-              "sections", "scales", "groups", "energy", "references", "drawing", "surfaces"}
+              "sections", "scales", "groups", "energy", "references", "drawing", "surfaces", "touches"}
 
 
 def read_spec(path) -> Spec:
@@ -545,8 +546,10 @@ def _read_spec(path, data, raw, r) -> Spec:
                 dampers=dampers, forces=forces, contacts=contacts, phases=phases, guards=guards,
                 resets=resets, flips=flips, sections=sections, scales=scales, groups=groups, raw=raw,
                 drawing=drawing, surfaces=surfaces)
-    # the stick, slip and release modes of contacts with friction (and their transitions)
-    return expand_friction(spec)
+    # the stick, slip and release modes of contacts with friction (and their transitions), then the
+    # guards of other points touching surfaces in every mode
+    touches = read_touches(r, raw.get("touches"), spec)
+    return expand_touches(expand_friction(spec), touches)
 
 
 def _normal(r, key, normal, params):

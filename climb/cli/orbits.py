@@ -33,6 +33,7 @@ def cmd_fixed_point(args):
         print(f"  stance modes: {' -> '.join(modes + ['release'])}")
     print(f"  climb per leap {orbit.climb_per_leap:.5g} m, flight {orbit.flight_time:.4g} s, "
           f"stance {orbit.stance_time:.4g} s per leap")
+    _print_touches(d.get("touches"))
     if orbit.work:
         eff = "n/a" if orbit.efficiency is None else f"{orbit.efficiency:.4g}"
         print(f"  motor work {orbit.work:.5g} J per period, efficiency {eff}")
@@ -80,6 +81,7 @@ def _print_simulation(m, args, out, section):
           + (f" ({out['message']})" if out["message"] else ""))
     for pt in out["section_points"][-5:]:
         print("  " + ", ".join(f"{n}={v:.6g}" for n, v in zip(section.state_names, pt)))
+    _print_touches(out.get("touches"))
     if out["stances"]:
         last = out["stances"][-1]
         ratio = last["max_abs_lambda_t_over_lambda_n"]
@@ -95,3 +97,11 @@ def _print_simulation(m, args, out, section):
                  f"reference outcome {acc['reference_outcome']})"))
     if args.plot:
         print(f"  figure: {args.plot}")
+
+
+def _print_touches(td):
+    """The smallest gap of each other point that may touch a surface ([touches]; issue 16 item 3)."""
+    if not td:
+        return
+    parts = [f"{pr['point']}-{pr['surface']} {1e3 * pr['min_gap']:.4g} mm" for pr in td["pairs"]]
+    print(f"  smallest gaps ({td['reading']}, {td['check_parameter']}; negative: past the surface): " + ", ".join(parts))

@@ -255,29 +255,29 @@ typedef struct {
 } phase_info;
 
 static const phase_info PHASES[DSAC_N_PHASES] = {
-    { 7, 8, 5, 1, 6, 1, 0, 3,
+    { 7, 8, 9, 1, 6, 1, 0, 3,
       dsac_e_flight_f, dsac_e_flight_fg, FULL_ONLY(dsac_e_flight_jac), dsac_e_flight_guards,
       FULL_ONLY(dsac_e_flight_times), NULL,
       FULL_ONLY(dsac_e_flight_mass), dsac_e_flight_pre, FULL_ONLY(dsac_e_flight_rates),
-      { 0, 1, 2, 3, 4 },
+      { 0, 4, 8, 9, 13, 17, 18, 19, 20 },
       dsac_e_flight_enabled },
-    { 7, 8, 6, 1, 6, 2, 2, 3,
+    { 7, 8, 10, 1, 6, 2, 2, 3,
       dsac_e_stance_f, dsac_e_stance_fg, FULL_ONLY(dsac_e_stance_jac), dsac_e_stance_guards,
       FULL_ONLY(dsac_e_stance_times), FULL_ONLY(dsac_e_stance_contact),
       FULL_ONLY(dsac_e_stance_mass), dsac_e_stance_pre, FULL_ONLY(dsac_e_stance_rates),
-      { 5, 8, 11, 12, 16, 17 },
+      { 1, 5, 10, 14, 21, 24, 27, 28, 32, 33 },
       dsac_e_stance_enabled },
-    { 7, 8, 5, 1, 6, 2, 2, 3,
+    { 7, 8, 9, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_pos_f, dsac_e_stance_slip_pos_fg, FULL_ONLY(dsac_e_stance_slip_pos_jac), dsac_e_stance_slip_pos_guards,
       FULL_ONLY(dsac_e_stance_slip_pos_times), FULL_ONLY(dsac_e_stance_slip_pos_contact),
       FULL_ONLY(dsac_e_stance_slip_pos_mass), dsac_e_stance_slip_pos_pre, FULL_ONLY(dsac_e_stance_slip_pos_rates),
-      { 7, 10, 18, 19, 20 },
+      { 3, 7, 12, 16, 23, 26, 34, 35, 36 },
       dsac_e_stance_slip_pos_enabled },
-    { 7, 8, 5, 1, 6, 2, 2, 3,
+    { 7, 8, 9, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_neg_f, dsac_e_stance_slip_neg_fg, FULL_ONLY(dsac_e_stance_slip_neg_jac), dsac_e_stance_slip_neg_guards,
       FULL_ONLY(dsac_e_stance_slip_neg_times), FULL_ONLY(dsac_e_stance_slip_neg_contact),
       FULL_ONLY(dsac_e_stance_slip_neg_mass), dsac_e_stance_slip_neg_pre, FULL_ONLY(dsac_e_stance_slip_neg_rates),
-      { 6, 9, 13, 14, 15 },
+      { 2, 6, 11, 15, 22, 25, 29, 30, 31 },
       dsac_e_stance_slip_neg_enabled }
 };
 
@@ -294,48 +294,80 @@ typedef struct {
 #define AT_ENTRY_LEAVE_FIRST (-3)
 
 static const guard_info GUARDS[DSAC_N_GUARDS] = {
-    { 0, 0, 1, -1, 3, -1, 0,
-      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 0 },  /* fall_back */
-    { 0, 1, 1, 1, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 1 },  /* impact */
-    { 0, 2, 1, -1, 4, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_pulls_jac), NULL, NULL, 2 },  /* impact_pulls */
-    { 0, 3, 1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_neg_jac), dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 1 },  /* impact_slip_neg */
-    { 0, 4, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_pos_jac), dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 1 },  /* impact_slip_pos */
-    { 1, 0, 1, 1, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 5 },  /* motor_phase */
-    { 3, 0, 1, 3, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_neg_jac), dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 5 },  /* motor_phase_stance_slip_neg */
-    { 2, 0, 1, 2, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_pos_jac), dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 5 },  /* motor_phase_stance_slip_pos */
-    { 1, 1, 1, 0, -1, 5, 0,
-      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 8 },  /* release */
-    { 3, 1, 1, 0, -1, 5, 0,
-      FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 8 },  /* release_stance_slip_neg */
-    { 2, 1, 1, 0, -1, 5, 0,
-      FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 8 },  /* release_stance_slip_pos */
-    { 1, 2, 1, 3, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 11 },  /* stance_slip_neg_begins */
-    { 1, 3, 1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 12 },  /* stance_slip_neg_painleve */
-    { 3, 2, 1, 2, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 13 },  /* stance_slip_neg_reverses */
-    { 3, 3, 1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 14 },  /* stance_slip_neg_sticks */
-    { 3, 4, 1, -1, 7, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 15 },  /* stance_slip_neg_stops_inconsistently */
-    { 1, 4, 1, 2, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 16 },  /* stance_slip_pos_begins */
-    { 1, 5, 1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 17 },  /* stance_slip_pos_painleve */
-    { 2, 2, -1, 3, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 18 },  /* stance_slip_pos_reverses */
-    { 2, 3, -1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 19 },  /* stance_slip_pos_sticks */
-    { 2, 4, -1, -1, 7, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 20 }  /* stance_slip_pos_stops_inconsistently */
+    { 0, 0, -1, -1, 3, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_flight_jac), NULL, NULL, 0 },  /* body_touches_far_wall_in_flight */
+    { 1, 0, -1, -1, 3, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_jac), NULL, NULL, 1 },  /* body_touches_far_wall_in_stance */
+    { 3, 0, -1, -1, 3, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 2 },  /* body_touches_far_wall_in_stance_slip_neg */
+    { 2, 0, -1, -1, 3, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 3 },  /* body_touches_far_wall_in_stance_slip_pos */
+    { 0, 1, -1, -1, 4, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_jac), NULL, NULL, 4 },  /* body_touches_takeoff_wall_in_flight */
+    { 1, 1, -1, -1, 4, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_jac), NULL, NULL, 5 },  /* body_touches_takeoff_wall_in_stance */
+    { 3, 1, -1, -1, 4, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 6 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
+    { 2, 1, -1, -1, 4, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 7 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
+    { 0, 2, 1, -1, 5, -1, 0,
+      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 8 },  /* fall_back */
+    { 0, 3, -1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_jac), NULL, NULL, 9 },  /* hinge_touches_far_wall_in_flight */
+    { 1, 2, -1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_jac), NULL, NULL, 10 },  /* hinge_touches_far_wall_in_stance */
+    { 3, 2, -1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 11 },  /* hinge_touches_far_wall_in_stance_slip_neg */
+    { 2, 2, -1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 12 },  /* hinge_touches_far_wall_in_stance_slip_pos */
+    { 0, 4, -1, -1, 7, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac), NULL, NULL, 13 },  /* hinge_touches_takeoff_wall_in_flight */
+    { 1, 3, -1, -1, 7, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac), NULL, NULL, 14 },  /* hinge_touches_takeoff_wall_in_stance */
+    { 3, 3, -1, -1, 7, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 15 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
+    { 2, 3, -1, -1, 7, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 16 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
+    { 0, 5, 1, 1, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 17 },  /* impact */
+    { 0, 6, 1, -1, 8, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_pulls_jac), NULL, NULL, 18 },  /* impact_pulls */
+    { 0, 7, 1, 3, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_neg_jac), dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 17 },  /* impact_slip_neg */
+    { 0, 8, 1, 2, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_pos_jac), dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 17 },  /* impact_slip_pos */
+    { 1, 4, 1, 1, -1, -1, 1,
+      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 21 },  /* motor_phase */
+    { 3, 4, 1, 3, -1, -1, 1,
+      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_neg_jac), dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 21 },  /* motor_phase_stance_slip_neg */
+    { 2, 4, 1, 2, -1, -1, 1,
+      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_pos_jac), dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 21 },  /* motor_phase_stance_slip_pos */
+    { 1, 5, 1, 0, -1, 9, 0,
+      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 24 },  /* release */
+    { 3, 5, 1, 0, -1, 9, 0,
+      FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 24 },  /* release_stance_slip_neg */
+    { 2, 5, 1, 0, -1, 9, 0,
+      FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 24 },  /* release_stance_slip_pos */
+    { 1, 6, 1, 3, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 27 },  /* stance_slip_neg_begins */
+    { 1, 7, 1, -1, 10, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 28 },  /* stance_slip_neg_painleve */
+    { 3, 6, 1, 2, -1, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 29 },  /* stance_slip_neg_reverses */
+    { 3, 7, 1, 1, -1, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 30 },  /* stance_slip_neg_sticks */
+    { 3, 8, 1, -1, 11, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 31 },  /* stance_slip_neg_stops_inconsistently */
+    { 1, 8, 1, 2, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 32 },  /* stance_slip_pos_begins */
+    { 1, 9, 1, -1, 10, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 33 },  /* stance_slip_pos_painleve */
+    { 2, 6, -1, 3, -1, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 34 },  /* stance_slip_pos_reverses */
+    { 2, 7, -1, 1, -1, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 35 },  /* stance_slip_pos_sticks */
+    { 2, 8, -1, -1, 11, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 36 }  /* stance_slip_pos_stops_inconsistently */
 };
 
 #ifndef DSAC_RT_ONLY
@@ -345,9 +377,9 @@ typedef struct {
 } section_info;
 
 static const section_info SECTIONS[DSAC_N_SECTIONS] = {
-    { 8, 0, 3, 2, dsac_e_section_release_to, dsac_e_section_release_from },
-    { 8, 0, 4, 3, dsac_e_section_release_sliding_to, dsac_e_section_release_sliding_from },
-    { 5, 1, 2, -1, dsac_e_section_phase_to, dsac_e_section_phase_from }
+    { 24, 0, 3, 2, dsac_e_section_release_to, dsac_e_section_release_from },
+    { 24, 0, 4, 3, dsac_e_section_release_sliding_to, dsac_e_section_release_sliding_from },
+    { 21, 1, 2, -1, dsac_e_section_phase_to, dsac_e_section_phase_from }
 };
 #endif
 
@@ -355,7 +387,11 @@ const char* const dsac_outcome_names[DSAC_N_OUTCOMES] = {
     "completed",
     "never_reached_wall",
     "never_released",
+    "body_touched_far_wall",
+    "body_touched_takeoff_wall",
     "fell_back_to_takeoff_wall",
+    "hinge_touched_far_wall",
+    "hinge_touched_takeoff_wall",
     "impact_impulse_pulls",
     "zero_length_stance",
     "painleve_paradox",
@@ -381,7 +417,8 @@ const char* const dsac_param_names[DSAC_NP] = {
     "g",
     "omega",
     "A",
-    "mu_wall"
+    "mu_wall",
+    "touch_check"
 };
 const casadi_real dsac_param_defaults[DSAC_NP] = {
     0.3,
@@ -395,7 +432,8 @@ const casadi_real dsac_param_defaults[DSAC_NP] = {
     0.9807,
     15.0,
     0.8,
-    INFINITY
+    INFINITY,
+    0.0
 };
 const char* const dsac_phase_names[DSAC_N_PHASES] = {
     "flight",
@@ -405,7 +443,23 @@ const char* const dsac_phase_names[DSAC_N_PHASES] = {
 };
 const int dsac_phase_nx[DSAC_N_PHASES] = { 7, 7, 7, 7 };
 const char* const dsac_guard_names[DSAC_N_GUARDS] = {
+    "body_touches_far_wall_in_flight",
+    "body_touches_far_wall_in_stance",
+    "body_touches_far_wall_in_stance_slip_neg",
+    "body_touches_far_wall_in_stance_slip_pos",
+    "body_touches_takeoff_wall_in_flight",
+    "body_touches_takeoff_wall_in_stance",
+    "body_touches_takeoff_wall_in_stance_slip_neg",
+    "body_touches_takeoff_wall_in_stance_slip_pos",
     "fall_back",
+    "hinge_touches_far_wall_in_flight",
+    "hinge_touches_far_wall_in_stance",
+    "hinge_touches_far_wall_in_stance_slip_neg",
+    "hinge_touches_far_wall_in_stance_slip_pos",
+    "hinge_touches_takeoff_wall_in_flight",
+    "hinge_touches_takeoff_wall_in_stance",
+    "hinge_touches_takeoff_wall_in_stance_slip_neg",
+    "hinge_touches_takeoff_wall_in_stance_slip_pos",
     "impact",
     "impact_pulls",
     "impact_slip_neg",
@@ -500,7 +554,7 @@ static int all_finite(const casadi_real* v, int n) {
 
 /* parameter rows: finite, or +inf where the spec's range admits it (a friction coefficient) */
 static int params_valid(const casadi_real* P, long n_rows) {
-    static const int inf_ok[DSAC_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1 };
+    static const int inf_ok[DSAC_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0 };
     long r;
     int i;
     for (r = 0; r < n_rows; r++)
@@ -923,6 +977,8 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
             }
             r.guard = i;
             r.immediate = 1;
+            /* an outcome guard (a touch of another point, Painleve) ends the run as the phase begins */
+            if (G->outcome >= 0) r.outcome = G->outcome;
             rhs(ws, ph, ws->y, ws->k[12]);
             return r;
         }
@@ -1509,6 +1565,12 @@ static int rt_enter(dsac_rt_state* st, dsac_workspace* ws, const dsac_options* o
         }
         if (fired >= 0) {
             const guard_info* G = &GUARDS[fired];
+            if (G->outcome >= 0) {
+                /* an outcome guard met as the phase begins: it has no reset */
+                st->last_guard = fired;
+                st->n_events++;
+                return st->outcome = G->outcome;
+            }
             call1(ws, G->reset, ws->y, st->p, ws->ynew, NULL);
             for (i = 0; i < DSAC_NXA_MAX; i++) ws->y[i] = i < PHASES[G->next].nx ? ws->ynew[i] : 0;
             st->last_guard = fired;

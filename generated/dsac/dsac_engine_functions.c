@@ -53,7 +53,19 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f100 CASADI_PREFIX(f100)
+#define casadi_f101 CASADI_PREFIX(f101)
+#define casadi_f102 CASADI_PREFIX(f102)
+#define casadi_f103 CASADI_PREFIX(f103)
+#define casadi_f104 CASADI_PREFIX(f104)
+#define casadi_f105 CASADI_PREFIX(f105)
+#define casadi_f106 CASADI_PREFIX(f106)
+#define casadi_f107 CASADI_PREFIX(f107)
+#define casadi_f108 CASADI_PREFIX(f108)
+#define casadi_f109 CASADI_PREFIX(f109)
 #define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f110 CASADI_PREFIX(f110)
+#define casadi_f111 CASADI_PREFIX(f111)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
@@ -146,6 +158,10 @@ extern "C" {
 #define casadi_f93 CASADI_PREFIX(f93)
 #define casadi_f94 CASADI_PREFIX(f94)
 #define casadi_f95 CASADI_PREFIX(f95)
+#define casadi_f96 CASADI_PREFIX(f96)
+#define casadi_f97 CASADI_PREFIX(f97)
+#define casadi_f98 CASADI_PREFIX(f98)
+#define casadi_f99 CASADI_PREFIX(f99)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -198,20 +214,20 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #endif
 }
 
-static const casadi_int casadi_s0[3] = {12, 1, 1};
+static const casadi_int casadi_s0[3] = {13, 1, 1};
 static const casadi_int casadi_s1[3] = {23, 1, 1};
 static const casadi_int casadi_s2[3] = {8, 1, 1};
-static const casadi_int casadi_s3[3] = {35, 1, 1};
+static const casadi_int casadi_s3[3] = {36, 1, 1};
 static const casadi_int casadi_s4[3] = {7, 1, 1};
 static const casadi_int casadi_s5[3] = {7, 7, 1};
 static const casadi_int casadi_s6[3] = {3, 3, 1};
-static const casadi_int casadi_s7[3] = {5, 1, 1};
+static const casadi_int casadi_s7[3] = {9, 1, 1};
 static const casadi_int casadi_s8[3] = {2, 1, 1};
 static const casadi_int casadi_s9[3] = {21, 1, 1};
-static const casadi_int casadi_s10[3] = {33, 1, 1};
-static const casadi_int casadi_s11[3] = {6, 1, 1};
+static const casadi_int casadi_s10[3] = {34, 1, 1};
+static const casadi_int casadi_s11[3] = {10, 1, 1};
 static const casadi_int casadi_s12[3] = {24, 1, 1};
-static const casadi_int casadi_s13[3] = {36, 1, 1};
+static const casadi_int casadi_s13[3] = {37, 1, 1};
 static const casadi_int casadi_s14[3] = {1, 7, 1};
 static const casadi_int casadi_s15[3] = {3, 1, 1};
 static const casadi_int casadi_s16[3] = {7, 3, 1};
@@ -222,7 +238,7 @@ static const casadi_int casadi_s20[3] = {4, 7, 1};
 static const casadi_int casadi_s21[3] = {7, 2, 1};
 static const casadi_int casadi_s22[3] = {2, 7, 1};
 
-/* dsac_e_flight_pre:(p[12])->(c[23]) */
+/* dsac_e_flight_pre:(p[13])->(c[23]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -412,7 +428,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_pre_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_flight_f:(x[8],pc[35])->(xdot[8]) */
+/* dsac_e_flight_f:(x[8],pc[36])->(xdot[8]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -426,11 +442,11 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][12];
+  a01=arg[1][13];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][13];
+  a05=arg[1][14];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -443,13 +459,13 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][14];
+  a11=arg[1][15];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][15];
+  a12=arg[1][16];
   a13=(a04*a12);
-  a14=arg[1][17];
-  a15=arg[1][18];
+  a14=arg[1][18];
+  a15=arg[1][19];
   a15=(a15*a09);
   a14=(a14+a15);
   a14=(a12*a14);
@@ -468,31 +484,31 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a04*a19);
   a18=(a18-a20);
   a13=(a13/a18);
-  a20=arg[1][19];
+  a20=arg[1][20];
   a20=(a20*a02);
-  a21=arg[1][20];
+  a21=arg[1][21];
   a21=(a21*a08);
   a20=(a20-a21);
-  a22=arg[1][21];
+  a22=arg[1][22];
   a22=(a22*a16);
   a20=(a20-a22);
-  a23=arg[1][22];
+  a23=arg[1][23];
   a23=(a23*a02);
   a20=(a20+a23);
-  a23=arg[1][23];
+  a23=arg[1][24];
   a23=(a23*a08);
   a20=(a20-a23);
-  a24=arg[1][24];
+  a24=arg[1][25];
   a24=(a24*a08);
   a24=(a24*a09);
   a20=(a20+a24);
-  a24=arg[1][25];
+  a24=arg[1][26];
   a24=(a24*a06);
   a07=CLIMB_F(cos)(a07);
   a25=casadi_sq(a07);
   a24=(a24*a25);
   a20=(a20+a24);
-  a24=arg[1][26];
+  a24=arg[1][27];
   a24=(a24*a00);
   a24=(a24*a06);
   a24=(a24*a07);
@@ -508,15 +524,15 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a24);
   a02=(a11*a02);
   a27=(a27-a02);
-  a02=arg[1][27];
+  a02=arg[1][28];
   a02=(a02*a08);
   a08=(a02*a10);
   a27=(a27+a08);
-  a08=arg[1][28];
+  a08=arg[1][29];
   a28=(a08*a16);
   a28=(a28*a25);
   a27=(a27+a28);
-  a28=arg[1][29];
+  a28=arg[1][30];
   a28=(a28*a00);
   a28=(a28*a16);
   a28=(a28*a07);
@@ -524,7 +540,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17*a27);
   a28=(a04*a15);
   a28=(a28/a18);
-  a29=arg[1][30];
+  a29=arg[1][31];
   a01=(a01*a03);
   a29=(a29+a01);
   a26=(a26*a10);
@@ -536,7 +552,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08*a25);
   a08=(a08*a10);
   a29=(a29-a08);
-  a08=arg[1][31];
+  a08=arg[1][32];
   a08=(a08*a00);
   a08=(a08*a07);
   a08=(a08*a10);
@@ -562,7 +578,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19*a27);
   a12=(a12*a29);
   a19=(a19+a12);
-  a12=arg[1][32];
+  a12=arg[1][33];
   a12=(a12/a18);
   a12=(a12*a20);
   a19=(a19-a12);
@@ -571,7 +587,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][6]=a12;
   a12=arg[1][6];
   a12=(a12*a19);
-  a20=arg[1][16];
+  a20=arg[1][17];
   a20=(a20*a19);
   a12=(a12+a20);
   a12=(a12-a21);
@@ -583,14 +599,14 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a16);
   a12=(a12-a05);
   a12=(a12-a23);
-  a23=arg[1][33];
+  a23=arg[1][34];
   a19=(a23*a19);
   a19=(a19*a09);
   a12=(a12-a19);
   a23=(a23*a24);
   a23=(a23*a06);
   a12=(a12-a23);
-  a23=arg[1][34];
+  a23=arg[1][35];
   a23=(a23*a07);
   a12=(a12*a23);
   if (res[0]!=0) res[0][7]=a12;
@@ -684,7 +700,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_f_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_e_flight_jac:(x[7],p[12])->(df_dx[7x7]) */
+/* dsac_e_flight_jac:(x[7],p[13])->(df_dx[7x7]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1268,7 +1284,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_jac_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_flight_mass:(x[7],p[12])->(M[3x3]) */
+/* dsac_e_flight_mass:(x[7],p[13])->(M[3x3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1427,22 +1443,45 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_mass_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_e_flight_guards:(x[7],p[12])->(g[5]) */
+/* dsac_e_flight_guards:(x[7],p[13])->(g[9]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=arg[1][7];
   a1=arg[0][0];
-  a2=(a0+a1);
-  a2=(-a2);
-  if (res[0]!=0) res[0][0]=a2;
+  a2=(a0-a1);
+  a3=arg[1][4];
+  a4=arg[0][2];
+  a5=arg[1][10];
+  a6=arg[0][6];
+  a6=CLIMB_F(sin)(a6);
+  a5=(a5*a6);
+  a5=(a4+a5);
+  a5=CLIMB_F(sin)(a5);
+  a3=(a3*a5);
+  a5=(a2+a3);
+  a6=arg[1][2];
+  a4=CLIMB_F(sin)(a4);
+  a6=(a6*a4);
+  a5=(a5-a6);
+  if (res[0]!=0) res[0][0]=a5;
+  a5=(a0+a1);
+  a3=(a5-a3);
+  a3=(a3+a6);
+  if (res[0]!=0) res[0][1]=a3;
+  a3=(-a5);
+  if (res[0]!=0) res[0][2]=a3;
+  a2=(a2-a6);
+  if (res[0]!=0) res[0][3]=a2;
+  a5=(a5+a6);
+  if (res[0]!=0) res[0][4]=a5;
   a1=(a1-a0);
-  if (res[0]!=0) res[0][1]=a1;
-  if (res[0]!=0) res[0][2]=a1;
-  if (res[0]!=0) res[0][3]=a1;
-  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a1;
   return 0;
 }
 
@@ -1533,25 +1572,25 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_flight_fg:(x[8],pc[35])->(xdot[8],g[5]) */
+/* dsac_e_flight_fg:(x[8],pc[36])->(xdot[8],g[9]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29;
+  casadi_real a24, a25, a26, a27, a28, a29, a30;
   a00=arg[0][3];
   if (res[0]!=0) res[0][0]=a00;
   a00=arg[0][4];
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][12];
+  a01=arg[1][13];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][13];
+  a05=arg[1][14];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -1564,13 +1603,13 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][14];
+  a11=arg[1][15];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][15];
+  a12=arg[1][16];
   a13=(a04*a12);
-  a14=arg[1][17];
-  a15=arg[1][18];
+  a14=arg[1][18];
+  a15=arg[1][19];
   a15=(a15*a09);
   a14=(a14+a15);
   a14=(a12*a14);
@@ -1589,31 +1628,31 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a04*a19);
   a18=(a18-a20);
   a13=(a13/a18);
-  a20=arg[1][19];
+  a20=arg[1][20];
   a20=(a20*a02);
-  a21=arg[1][20];
+  a21=arg[1][21];
   a21=(a21*a08);
   a20=(a20-a21);
-  a22=arg[1][21];
+  a22=arg[1][22];
   a22=(a22*a16);
   a20=(a20-a22);
-  a23=arg[1][22];
+  a23=arg[1][23];
   a23=(a23*a02);
   a20=(a20+a23);
-  a23=arg[1][23];
+  a23=arg[1][24];
   a23=(a23*a08);
   a20=(a20-a23);
-  a24=arg[1][24];
+  a24=arg[1][25];
   a24=(a24*a08);
   a24=(a24*a09);
   a20=(a20+a24);
-  a24=arg[1][25];
+  a24=arg[1][26];
   a24=(a24*a06);
   a07=CLIMB_F(cos)(a07);
   a25=casadi_sq(a07);
   a24=(a24*a25);
   a20=(a20+a24);
-  a24=arg[1][26];
+  a24=arg[1][27];
   a24=(a24*a00);
   a24=(a24*a06);
   a24=(a24*a07);
@@ -1627,43 +1666,43 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a01*a02);
   a27=(a27-a28);
   a11=(a11*a24);
-  a02=(a11*a02);
-  a27=(a27-a02);
-  a02=arg[1][27];
-  a02=(a02*a08);
-  a08=(a02*a10);
+  a28=(a11*a02);
+  a27=(a27-a28);
+  a28=arg[1][28];
+  a28=(a28*a08);
+  a08=(a28*a10);
   a27=(a27+a08);
-  a08=arg[1][28];
-  a28=(a08*a16);
-  a28=(a28*a25);
-  a27=(a27+a28);
-  a28=arg[1][29];
-  a28=(a28*a00);
-  a28=(a28*a16);
-  a28=(a28*a07);
-  a27=(a27+a28);
-  a17=(a17*a27);
-  a28=(a04*a15);
-  a28=(a28/a18);
+  a08=arg[1][29];
+  a29=(a08*a16);
+  a29=(a29*a25);
+  a27=(a27+a29);
   a29=arg[1][30];
+  a29=(a29*a00);
+  a29=(a29*a16);
+  a29=(a29*a07);
+  a27=(a27+a29);
+  a17=(a17*a27);
+  a29=(a04*a15);
+  a29=(a29/a18);
+  a30=arg[1][31];
   a01=(a01*a03);
-  a29=(a29+a01);
+  a30=(a30+a01);
   a26=(a26*a10);
-  a29=(a29-a26);
+  a30=(a30-a26);
   a11=(a11*a03);
-  a29=(a29+a11);
-  a02=(a02*a16);
-  a29=(a29+a02);
+  a30=(a30+a11);
+  a28=(a28*a16);
+  a30=(a30+a28);
   a08=(a08*a25);
   a08=(a08*a10);
-  a29=(a29-a08);
-  a08=arg[1][31];
+  a30=(a30-a08);
+  a08=arg[1][32];
   a08=(a08*a00);
   a08=(a08*a07);
   a08=(a08*a10);
-  a29=(a29+a08);
-  a28=(a28*a29);
-  a17=(a17+a28);
+  a30=(a30+a08);
+  a29=(a29*a30);
+  a17=(a17+a29);
   a13=(a13-a17);
   if (res[0]!=0) res[0][3]=a13;
   a12=(a12*a15);
@@ -1675,15 +1714,15 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=casadi_sq(a04);
   a14=(a14-a04);
   a14=(a14/a18);
-  a14=(a14*a29);
+  a14=(a14*a30);
   a15=(a15+a14);
   a17=(a17-a15);
   if (res[0]!=0) res[0][4]=a17;
   a19=(a19/a18);
   a19=(a19*a27);
-  a12=(a12*a29);
+  a12=(a12*a30);
   a19=(a19+a12);
-  a12=arg[1][32];
+  a12=arg[1][33];
   a12=(a12/a18);
   a12=(a12*a20);
   a19=(a19-a12);
@@ -1692,7 +1731,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][6]=a12;
   a12=arg[1][6];
   a12=(a12*a19);
-  a20=arg[1][16];
+  a20=arg[1][17];
   a20=(a20*a19);
   a12=(a12+a20);
   a12=(a12-a21);
@@ -1704,27 +1743,42 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a16);
   a12=(a12-a05);
   a12=(a12-a23);
-  a23=arg[1][33];
+  a23=arg[1][34];
   a19=(a23*a19);
   a19=(a19*a09);
   a12=(a12-a19);
   a23=(a23*a24);
   a23=(a23*a06);
   a12=(a12-a23);
-  a23=arg[1][34];
+  a23=arg[1][35];
   a23=(a23*a07);
   a12=(a12*a23);
   if (res[0]!=0) res[0][7]=a12;
   a12=arg[1][7];
   a23=arg[0][0];
-  a07=(a12+a23);
-  a07=(-a07);
-  if (res[1]!=0) res[1][0]=a07;
+  a07=(a12-a23);
+  a06=arg[1][4];
+  a06=(a06*a16);
+  a16=(a07+a06);
+  a24=arg[1][2];
+  a24=(a24*a02);
+  a16=(a16-a24);
+  if (res[1]!=0) res[1][0]=a16;
+  a16=(a12+a23);
+  a06=(a16-a06);
+  a06=(a06+a24);
+  if (res[1]!=0) res[1][1]=a06;
+  a06=(-a16);
+  if (res[1]!=0) res[1][2]=a06;
+  a07=(a07-a24);
+  if (res[1]!=0) res[1][3]=a07;
+  a16=(a16+a24);
+  if (res[1]!=0) res[1][4]=a16;
   a23=(a23-a12);
-  if (res[1]!=0) res[1][1]=a23;
-  if (res[1]!=0) res[1][2]=a23;
-  if (res[1]!=0) res[1][3]=a23;
-  if (res[1]!=0) res[1][4]=a23;
+  if (res[1]!=0) res[1][5]=a23;
+  if (res[1]!=0) res[1][6]=a23;
+  if (res[1]!=0) res[1][7]=a23;
+  if (res[1]!=0) res[1][8]=a23;
   return 0;
 }
 
@@ -1817,19 +1871,53 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_e_flight_rates:(x[7],xdot[7],p[12])->(dg_dt[5]) */
+/* dsac_e_flight_rates:(x[7],xdot[7],p[13])->(dg_dt[9]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1;
-  a0=arg[1][0];
-  a1=(-a0);
-  if (res[0]!=0) res[0][0]=a1;
-  if (res[0]!=0) res[0][1]=a0;
-  if (res[0]!=0) res[0][2]=a0;
-  if (res[0]!=0) res[0][3]=a0;
-  if (res[0]!=0) res[0][4]=a0;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  a0=arg[0][2];
+  a1=arg[2][10];
+  a2=arg[0][6];
+  a3=CLIMB_F(sin)(a2);
+  a3=(a1*a3);
+  a3=(a0+a3);
+  a3=CLIMB_F(cos)(a3);
+  a4=arg[2][4];
+  a3=(a3*a4);
+  a0=CLIMB_F(cos)(a0);
+  a4=arg[2][2];
+  a5=(a0*a4);
+  a6=(a3-a5);
+  a7=arg[1][2];
+  a6=(a6*a7);
+  a8=arg[1][0];
+  a6=(a6-a8);
+  a2=CLIMB_F(cos)(a2);
+  a1=(a1*a3);
+  a2=(a2*a1);
+  a1=arg[1][6];
+  a2=(a2*a1);
+  a6=(a6+a2);
+  if (res[0]!=0) res[0][0]=a6;
+  a5=(a5-a3);
+  a5=(a5*a7);
+  a5=(a8+a5);
+  a5=(a5-a2);
+  if (res[0]!=0) res[0][1]=a5;
+  a5=(-a8);
+  if (res[0]!=0) res[0][2]=a5;
+  a4=(a4*a0);
+  a4=(a4*a7);
+  a4=(a8+a4);
+  a7=(-a4);
+  if (res[0]!=0) res[0][3]=a7;
+  if (res[0]!=0) res[0][4]=a4;
+  if (res[0]!=0) res[0][5]=a8;
+  if (res[0]!=0) res[0][6]=a8;
+  if (res[0]!=0) res[0][7]=a8;
+  if (res[0]!=0) res[0][8]=a8;
   return 0;
 }
 
@@ -1922,7 +2010,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_rates_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_flight_times:(p[12])->(ts_tmax[2]) */
+/* dsac_e_flight_times:(p[13])->(ts_tmax[2]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2022,15 +2110,22 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_times_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_flight_enabled:(x[7],p[12])->(enabled[5]) */
+/* dsac_e_flight_enabled:(x[7],p[13])->(enabled[9]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
-  a00=CLIMB_R(1.);
+  a00=-CLIMB_R(5.0000000000000000e-01);
+  a01=arg[1][12];
+  a00=(a00+a01);
   if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=CLIMB_R(1.);
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
   a00=arg[1][0];
   a01=arg[1][1];
   a02=(a00+a01);
@@ -2107,13 +2202,13 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a04-a02);
   a03=(a04+a02);
   a06=casadi_fmin(a06,a03);
-  if (res[0]!=0) res[0][1]=a06;
+  if (res[0]!=0) res[0][5]=a06;
   a06=(-a04);
-  if (res[0]!=0) res[0][2]=a06;
+  if (res[0]!=0) res[0][6]=a06;
   a03=(-a03);
-  if (res[0]!=0) res[0][3]=a03;
+  if (res[0]!=0) res[0][7]=a03;
   a02=(a02-a04);
-  if (res[0]!=0) res[0][4]=a02;
+  if (res[0]!=0) res[0][8]=a02;
   return 0;
 }
 
@@ -2204,7 +2299,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_enabled_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_e_stance_pre:(p[12])->(c[21]) */
+/* dsac_e_stance_pre:(p[13])->(c[21]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2390,7 +2485,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_pre_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_stance_f:(x[8],pc[33])->(xdot[8]) */
+/* dsac_e_stance_f:(x[8],pc[34])->(xdot[8]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2405,16 +2500,16 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=CLIMB_R(0.);
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
-  a01=arg[1][12];
+  a01=arg[1][13];
   a02=arg[0][2];
   a03=CLIMB_F(sin)(a02);
   a01=(a01*a03);
-  a04=arg[1][13];
+  a04=arg[1][14];
   a05=arg[0][6];
   a06=CLIMB_F(sin)(a05);
   a04=(a04*a06);
   a01=(a01-a04);
-  a07=arg[1][14];
+  a07=arg[1][15];
   a08=arg[1][10];
   a08=(a08*a06);
   a09=CLIMB_F(cos)(a08);
@@ -2425,29 +2520,29 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10+a02);
   a07=(a07*a10);
   a01=(a01-a07);
-  a10=arg[1][15];
+  a10=arg[1][16];
   a10=(a10*a03);
   a01=(a01+a10);
-  a10=arg[1][16];
+  a10=arg[1][17];
   a10=(a10*a06);
   a01=(a01-a10);
-  a03=arg[1][17];
+  a03=arg[1][18];
   a03=(a03*a06);
   a03=(a03*a09);
   a01=(a01+a03);
-  a03=arg[1][18];
+  a03=arg[1][19];
   a03=(a03*a08);
   a05=CLIMB_F(cos)(a05);
   a06=casadi_sq(a05);
   a03=(a03*a06);
   a01=(a01+a03);
-  a03=arg[1][19];
+  a03=arg[1][20];
   a03=(a03*a00);
   a03=(a03*a08);
   a03=(a03*a05);
   a01=(a01+a03);
-  a03=arg[1][21];
-  a06=arg[1][22];
+  a03=arg[1][22];
+  a06=arg[1][23];
   a06=(a06*a09);
   a03=(a03+a06);
   a01=(a01/a03);
@@ -2455,12 +2550,12 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a03;
   a03=arg[1][9];
   if (res[0]!=0) res[0][6]=a03;
-  a03=arg[1][23];
+  a03=arg[1][24];
   a06=(a03*a01);
   a06=(a06*a09);
   a09=arg[1][6];
   a09=(a09*a01);
-  a02=arg[1][20];
+  a02=arg[1][21];
   a02=(a02*a01);
   a09=(a09+a02);
   a09=(a09+a04);
@@ -2471,7 +2566,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03*a00);
   a03=(a03*a08);
   a06=(a06-a03);
-  a03=arg[1][24];
+  a03=arg[1][25];
   a03=(a03*a05);
   a06=(a06*a03);
   if (res[0]!=0) res[0][7]=a06;
@@ -2565,7 +2660,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_f_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_e_stance_jac:(x[7],p[12])->(df_dx[7x7]) */
+/* dsac_e_stance_jac:(x[7],p[13])->(df_dx[7x7]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2847,7 +2942,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_stance_mass:(x[7],p[12])->(M[3x3]) */
+/* dsac_e_stance_mass:(x[7],p[13])->(M[3x3]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3006,7 +3101,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_e_stance_guards:(x[7],p[12])->(g[6]) */
+/* dsac_e_stance_guards:(x[7],p[13])->(g[10]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3014,170 +3109,186 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29;
-  a00=arg[0][6];
-  a01=CLIMB_F(sin)(a00);
-  if (res[0]!=0) res[0][0]=a01;
-  a02=arg[1][3];
-  a03=arg[1][0];
-  a04=(a02*a03);
-  a05=arg[0][2];
-  a06=CLIMB_F(cos)(a05);
-  a07=(a04*a06);
-  a08=arg[1][4];
-  a09=arg[1][1];
-  a10=(a08*a09);
-  a11=arg[1][10];
-  a12=(a11*a01);
-  a13=CLIMB_F(cos)(a12);
-  a14=(a06*a13);
-  a05=CLIMB_F(sin)(a05);
-  a12=CLIMB_F(sin)(a12);
-  a15=(a05*a12);
-  a14=(a14-a15);
-  a15=(a10*a14);
-  a07=(a07-a15);
-  a15=arg[1][2];
-  a16=(a15*a09);
-  a17=(a16*a06);
-  a07=(a07+a17);
-  a17=arg[1][8];
-  a18=(a02*a17);
-  a18=(a18*a03);
-  a18=(a18*a05);
-  a19=arg[1][6];
-  a20=(a11*a19);
-  a21=arg[1][9];
-  a22=casadi_sq(a21);
-  a20=(a20*a22);
-  a20=(a20*a01);
-  a18=(a18-a20);
-  a20=(a08*a17);
-  a20=(a20*a09);
-  a23=(a05*a13);
-  a24=(a06*a12);
-  a23=(a23+a24);
-  a20=(a20*a23);
-  a18=(a18-a20);
-  a20=(a17*a15);
-  a20=(a20*a09);
-  a20=(a20*a05);
-  a18=(a18+a20);
-  a20=casadi_sq(a08);
-  a24=(a11*a20);
-  a24=(a24*a09);
-  a24=(a24*a22);
+  a00=arg[1][7];
+  a01=arg[0][0];
+  a02=(a00-a01);
+  a03=arg[1][4];
+  a04=arg[0][2];
+  a05=CLIMB_F(sin)(a04);
+  a06=arg[1][10];
+  a07=arg[0][6];
+  a08=CLIMB_F(sin)(a07);
+  a09=(a06*a08);
+  a10=CLIMB_F(cos)(a09);
+  a11=(a05*a10);
+  a04=CLIMB_F(cos)(a04);
+  a09=CLIMB_F(sin)(a09);
+  a12=(a04*a09);
+  a11=(a11+a12);
+  a12=(a03*a11);
+  a13=(a02+a12);
+  a14=arg[1][2];
+  a15=(a14*a05);
+  a13=(a13-a15);
+  if (res[0]!=0) res[0][0]=a13;
+  a00=(a00+a01);
+  a12=(a00-a12);
+  a12=(a12+a15);
+  if (res[0]!=0) res[0][1]=a12;
+  a02=(a02-a15);
+  if (res[0]!=0) res[0][2]=a02;
+  a00=(a00+a15);
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a08;
+  a00=arg[1][3];
+  a15=arg[1][0];
+  a02=(a00*a15);
+  a12=(a02*a04);
+  a01=arg[1][1];
+  a13=(a03*a01);
+  a16=(a04*a10);
+  a17=(a05*a09);
+  a16=(a16-a17);
+  a17=(a13*a16);
+  a12=(a12-a17);
+  a17=(a14*a01);
+  a18=(a17*a04);
+  a12=(a12+a18);
+  a18=arg[1][8];
+  a19=(a00*a18);
+  a19=(a19*a15);
+  a19=(a19*a05);
+  a20=arg[1][6];
+  a21=(a06*a20);
+  a22=arg[1][9];
+  a23=casadi_sq(a22);
+  a21=(a21*a23);
+  a21=(a21*a08);
+  a19=(a19-a21);
+  a21=(a03*a18);
+  a21=(a21*a01);
+  a21=(a21*a11);
+  a19=(a19-a21);
+  a21=(a18*a14);
+  a21=(a21*a01);
+  a21=(a21*a05);
+  a19=(a19+a21);
+  a21=casadi_sq(a03);
+  a24=(a06*a21);
   a24=(a24*a01);
-  a18=(a18-a24);
-  a24=(a11*a08);
-  a25=(a24*a15);
-  a25=(a25*a09);
-  a25=(a25*a22);
+  a24=(a24*a23);
+  a24=(a24*a08);
+  a19=(a19-a24);
+  a24=(a06*a03);
+  a25=(a24*a14);
   a25=(a25*a01);
-  a25=(a25*a13);
-  a18=(a18+a25);
-  a25=casadi_sq(a11);
+  a25=(a25*a23);
   a25=(a25*a08);
-  a26=(a25*a15);
+  a25=(a25*a10);
+  a19=(a19+a25);
+  a25=casadi_sq(a06);
+  a25=(a25*a03);
+  a26=(a25*a14);
+  a26=(a26*a01);
+  a26=(a26*a23);
   a26=(a26*a09);
-  a26=(a26*a22);
-  a26=(a26*a12);
-  a00=CLIMB_F(cos)(a00);
-  a27=casadi_sq(a00);
+  a07=CLIMB_F(cos)(a07);
+  a27=casadi_sq(a07);
   a26=(a26*a27);
-  a18=(a18+a26);
+  a19=(a19+a26);
   a26=CLIMB_R(2.);
-  a26=(a26*a11);
-  a26=(a26*a08);
-  a28=(a26*a15);
-  a28=(a28*a09);
-  a28=(a28*a21);
+  a26=(a26*a06);
+  a26=(a26*a03);
+  a28=(a26*a14);
+  a28=(a28*a01);
+  a28=(a28*a22);
   a29=arg[0][5];
   a28=(a28*a29);
-  a28=(a28*a12);
-  a28=(a28*a00);
-  a18=(a18+a28);
+  a28=(a28*a09);
+  a28=(a28*a07);
+  a19=(a19+a28);
   a28=arg[1][5];
-  a28=(a28+a19);
-  a02=casadi_sq(a02);
-  a02=(a02*a03);
-  a28=(a28+a02);
-  a20=(a20*a09);
   a28=(a28+a20);
-  a20=casadi_sq(a15);
-  a20=(a20*a09);
-  a28=(a28+a20);
-  a20=-CLIMB_R(2.);
-  a02=(a20*a08);
-  a02=(a02*a15);
-  a02=(a02*a09);
-  a02=(a02*a13);
-  a28=(a28+a02);
-  a18=(a18/a28);
-  a07=(a07*a18);
+  a00=casadi_sq(a00);
+  a00=(a00*a15);
+  a28=(a28+a00);
+  a21=(a21*a01);
+  a28=(a28+a21);
+  a21=casadi_sq(a14);
+  a21=(a21*a01);
+  a28=(a28+a21);
+  a21=-CLIMB_R(2.);
+  a00=(a21*a03);
+  a00=(a00*a14);
+  a00=(a00*a01);
+  a00=(a00*a10);
+  a28=(a28+a00);
+  a19=(a19/a28);
+  a12=(a12*a19);
   a28=casadi_sq(a29);
-  a02=(a10*a28);
-  a13=(a02*a23);
-  a15=(a04*a28);
-  a19=(a15*a05);
-  a13=(a13-a19);
-  a28=(a16*a28);
-  a19=(a28*a05);
-  a13=(a13-a19);
-  a24=(a24*a09);
-  a24=(a24*a22);
+  a00=(a13*a28);
+  a10=(a00*a11);
+  a14=(a02*a28);
+  a20=(a14*a05);
+  a10=(a10-a20);
+  a28=(a17*a28);
+  a20=(a28*a05);
+  a10=(a10-a20);
   a24=(a24*a01);
-  a01=(a24*a14);
-  a13=(a13+a01);
-  a25=(a25*a09);
-  a25=(a25*a22);
-  a22=(a25*a23);
-  a22=(a22*a27);
-  a13=(a13+a22);
-  a26=(a26*a09);
-  a26=(a26*a21);
-  a26=(a26*a29);
-  a26=(a26*a23);
-  a26=(a26*a00);
-  a13=(a13+a26);
-  a07=(a07-a13);
-  if (res[0]!=0) res[0][1]=a07;
-  a04=(a04*a05);
-  a10=(a10*a23);
-  a04=(a04-a10);
-  a16=(a16*a05);
-  a04=(a04+a16);
-  a04=(a04*a18);
-  a03=(a17*a03);
-  a17=(a17*a09);
-  a03=(a03+a17);
-  a15=(a15*a06);
-  a03=(a03+a15);
-  a02=(a02*a14);
-  a03=(a03-a02);
-  a28=(a28*a06);
-  a03=(a03+a28);
   a24=(a24*a23);
-  a03=(a03+a24);
+  a24=(a24*a08);
+  a08=(a24*a16);
+  a10=(a10+a08);
+  a25=(a25*a01);
+  a25=(a25*a23);
+  a23=(a25*a11);
+  a23=(a23*a27);
+  a10=(a10+a23);
+  a26=(a26*a01);
+  a26=(a26*a22);
+  a26=(a26*a29);
+  a26=(a26*a11);
+  a26=(a26*a07);
+  a10=(a10+a26);
+  a12=(a12-a10);
+  if (res[0]!=0) res[0][5]=a12;
+  a02=(a02*a05);
+  a13=(a13*a11);
+  a02=(a02-a13);
+  a17=(a17*a05);
+  a02=(a02+a17);
+  a02=(a02*a19);
+  a15=(a18*a15);
+  a18=(a18*a01);
+  a15=(a15+a18);
+  a14=(a14*a04);
+  a15=(a15+a14);
+  a00=(a00*a16);
+  a15=(a15-a00);
+  a28=(a28*a04);
+  a15=(a15+a28);
+  a24=(a24*a11);
+  a15=(a15+a24);
   a25=(a25*a27);
-  a25=(a25*a14);
-  a03=(a03-a25);
-  a20=(a20*a11);
-  a20=(a20*a08);
-  a20=(a20*a09);
-  a20=(a20*a21);
-  a20=(a20*a29);
-  a20=(a20*a00);
-  a20=(a20*a14);
-  a03=(a03+a20);
-  a04=(a04-a03);
-  a03=arg[1][11];
-  a04=(a04/a03);
-  a03=(a07-a04);
-  if (res[0]!=0) res[0][2]=a03;
-  if (res[0]!=0) res[0][3]=a03;
-  a07=(a07+a04);
-  if (res[0]!=0) res[0][4]=a07;
-  if (res[0]!=0) res[0][5]=a07;
+  a25=(a25*a16);
+  a15=(a15-a25);
+  a21=(a21*a06);
+  a21=(a21*a03);
+  a21=(a21*a01);
+  a21=(a21*a22);
+  a21=(a21*a29);
+  a21=(a21*a07);
+  a21=(a21*a16);
+  a15=(a15+a21);
+  a02=(a02-a15);
+  a15=arg[1][11];
+  a02=(a02/a15);
+  a15=(a12-a02);
+  if (res[0]!=0) res[0][6]=a15;
+  if (res[0]!=0) res[0][7]=a15;
+  a12=(a12+a02);
+  if (res[0]!=0) res[0][8]=a12;
+  if (res[0]!=0) res[0][9]=a12;
   return 0;
 }
 
@@ -3268,7 +3379,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_stance_fg:(x[8],pc[33])->(xdot[8],g[6]) */
+/* dsac_e_stance_fg:(x[8],pc[34])->(xdot[8],g[10]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3284,16 +3395,16 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=CLIMB_R(0.);
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
-  a01=arg[1][12];
+  a01=arg[1][13];
   a02=arg[0][2];
   a03=CLIMB_F(sin)(a02);
   a01=(a01*a03);
-  a04=arg[1][13];
+  a04=arg[1][14];
   a05=arg[0][6];
   a06=CLIMB_F(sin)(a05);
   a04=(a04*a06);
   a01=(a01-a04);
-  a07=arg[1][14];
+  a07=arg[1][15];
   a08=arg[1][10];
   a08=(a08*a06);
   a09=CLIMB_F(cos)(a08);
@@ -3304,29 +3415,29 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10+a11);
   a07=(a07*a10);
   a01=(a01-a07);
-  a11=arg[1][15];
+  a11=arg[1][16];
   a11=(a11*a03);
   a01=(a01+a11);
-  a11=arg[1][16];
+  a11=arg[1][17];
   a11=(a11*a06);
   a01=(a01-a11);
-  a12=arg[1][17];
+  a12=arg[1][18];
   a12=(a12*a06);
   a12=(a12*a09);
   a01=(a01+a12);
-  a12=arg[1][18];
+  a12=arg[1][19];
   a12=(a12*a08);
   a05=CLIMB_F(cos)(a05);
   a13=casadi_sq(a05);
   a12=(a12*a13);
   a01=(a01+a12);
-  a12=arg[1][19];
+  a12=arg[1][20];
   a12=(a12*a00);
   a12=(a12*a08);
   a12=(a12*a05);
   a01=(a01+a12);
-  a12=arg[1][21];
-  a14=arg[1][22];
+  a12=arg[1][22];
+  a14=arg[1][23];
   a14=(a14*a09);
   a12=(a12+a14);
   a01=(a01/a12);
@@ -3334,12 +3445,12 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a12;
   a12=arg[1][9];
   if (res[0]!=0) res[0][6]=a12;
-  a12=arg[1][23];
+  a12=arg[1][24];
   a14=(a12*a01);
   a14=(a14*a09);
   a15=arg[1][6];
   a15=(a15*a01);
-  a16=arg[1][20];
+  a16=arg[1][21];
   a16=(a16*a01);
   a15=(a15+a16);
   a15=(a15+a04);
@@ -3350,55 +3461,73 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12*a15);
   a12=(a12*a08);
   a14=(a14-a12);
-  a12=arg[1][24];
+  a12=arg[1][25];
   a12=(a12*a05);
   a14=(a14*a12);
   if (res[0]!=0) res[0][7]=a14;
-  if (res[1]!=0) res[1][0]=a06;
-  a14=arg[1][25];
-  a12=(a14*a02);
-  a11=arg[1][26];
+  a14=arg[1][7];
+  a12=arg[0][0];
+  a11=(a14-a12);
+  a07=arg[1][4];
+  a07=(a07*a10);
+  a04=(a11+a07);
+  a16=arg[1][2];
+  a16=(a16*a03);
+  a04=(a04-a16);
+  if (res[1]!=0) res[1][0]=a04;
+  a14=(a14+a12);
+  a07=(a14-a07);
+  a07=(a07+a16);
+  if (res[1]!=0) res[1][1]=a07;
+  a11=(a11-a16);
+  if (res[1]!=0) res[1][2]=a11;
+  a14=(a14+a16);
+  if (res[1]!=0) res[1][3]=a14;
+  if (res[1]!=0) res[1][4]=a06;
+  a14=arg[1][26];
+  a16=(a14*a02);
+  a11=arg[1][27];
   a09=(a02*a09);
   a08=(a03*a08);
   a09=(a09-a08);
   a08=(a11*a09);
-  a12=(a12-a08);
-  a08=arg[1][27];
+  a16=(a16-a08);
+  a08=arg[1][28];
   a07=(a08*a02);
-  a12=(a12+a07);
-  a12=(a12*a01);
+  a16=(a16+a07);
+  a16=(a16*a01);
   a07=(a11*a15);
-  a04=(a07*a10);
-  a16=(a14*a15);
-  a17=(a16*a03);
-  a04=(a04-a17);
+  a12=(a07*a10);
+  a04=(a14*a15);
+  a17=(a04*a03);
+  a12=(a12-a17);
   a15=(a08*a15);
   a17=(a15*a03);
-  a04=(a04-a17);
-  a17=arg[1][28];
+  a12=(a12-a17);
+  a17=arg[1][29];
   a17=(a17*a06);
   a06=(a17*a09);
-  a04=(a04+a06);
-  a06=arg[1][29];
+  a12=(a12+a06);
+  a06=arg[1][30];
   a18=(a06*a10);
   a18=(a18*a13);
-  a04=(a04+a18);
-  a18=arg[1][30];
+  a12=(a12+a18);
+  a18=arg[1][31];
   a18=(a18*a00);
   a18=(a18*a10);
   a18=(a18*a05);
-  a04=(a04+a18);
-  a12=(a12-a04);
-  if (res[1]!=0) res[1][1]=a12;
+  a12=(a12+a18);
+  a16=(a16-a12);
+  if (res[1]!=0) res[1][5]=a16;
   a14=(a14*a03);
   a11=(a11*a10);
   a14=(a14-a11);
   a08=(a08*a03);
   a14=(a14+a08);
   a14=(a14*a01);
-  a01=arg[1][31];
-  a16=(a16*a02);
-  a01=(a01+a16);
+  a01=arg[1][32];
+  a04=(a04*a02);
+  a01=(a01+a04);
   a07=(a07*a09);
   a01=(a01-a07);
   a15=(a15*a02);
@@ -3408,7 +3537,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a06=(a06*a13);
   a06=(a06*a09);
   a01=(a01-a06);
-  a06=arg[1][32];
+  a06=arg[1][33];
   a06=(a06*a00);
   a06=(a06*a05);
   a06=(a06*a09);
@@ -3416,12 +3545,12 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14-a01);
   a01=arg[1][11];
   a14=(a14/a01);
-  a01=(a12-a14);
-  if (res[1]!=0) res[1][2]=a01;
-  if (res[1]!=0) res[1][3]=a01;
-  a12=(a12+a14);
-  if (res[1]!=0) res[1][4]=a12;
-  if (res[1]!=0) res[1][5]=a12;
+  a01=(a16-a14);
+  if (res[1]!=0) res[1][6]=a01;
+  if (res[1]!=0) res[1][7]=a01;
+  a16=(a16+a14);
+  if (res[1]!=0) res[1][8]=a16;
+  if (res[1]!=0) res[1][9]=a16;
   return 0;
 }
 
@@ -3514,7 +3643,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_e_stance_rates:(x[7],xdot[7],p[12])->(dg_dt[6]) */
+/* dsac_e_stance_rates:(x[7],xdot[7],p[13])->(dg_dt[10]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3525,390 +3654,412 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69;
-  a00=arg[0][6];
+  a00=arg[0][2];
   a01=CLIMB_F(cos)(a00);
-  a02=arg[1][6];
-  a03=(a01*a02);
-  if (res[0]!=0) res[0][0]=a03;
-  a03=arg[0][2];
-  a04=CLIMB_F(cos)(a03);
-  a05=arg[2][2];
-  a06=arg[2][1];
-  a07=(a05*a06);
-  a08=arg[0][5];
-  a09=casadi_sq(a08);
-  a10=(a07*a09);
-  a11=arg[2][3];
-  a12=arg[2][0];
-  a13=(a11*a12);
-  a14=(a13*a09);
-  a15=(a10+a14);
-  a16=arg[2][8];
-  a17=(a16*a05);
-  a17=(a17*a06);
-  a18=(a13*a04);
-  a19=arg[2][4];
-  a20=(a19*a06);
-  a21=arg[2][10];
+  a02=arg[2][10];
+  a03=arg[0][6];
+  a04=CLIMB_F(sin)(a03);
+  a05=(a02*a04);
+  a06=CLIMB_F(cos)(a05);
+  a07=(a01*a06);
   a00=CLIMB_F(sin)(a00);
-  a22=(a21*a00);
-  a23=CLIMB_F(cos)(a22);
-  a24=(a04*a23);
-  a03=CLIMB_F(sin)(a03);
-  a22=CLIMB_F(sin)(a22);
-  a25=(a03*a22);
-  a24=(a24-a25);
-  a25=(a20*a24);
-  a18=(a18-a25);
-  a25=(a07*a04);
-  a18=(a18+a25);
-  a25=arg[2][5];
-  a26=arg[2][6];
-  a25=(a25+a26);
-  a27=casadi_sq(a11);
-  a27=(a27*a12);
-  a25=(a25+a27);
-  a27=casadi_sq(a19);
-  a28=(a27*a06);
-  a25=(a25+a28);
-  a28=casadi_sq(a05);
-  a28=(a28*a06);
-  a25=(a25+a28);
-  a28=-CLIMB_R(2.);
-  a29=(a28*a19);
-  a29=(a29*a05);
-  a29=(a29*a06);
-  a30=(a29*a23);
-  a25=(a25+a30);
-  a30=(a18/a25);
-  a31=(a17*a30);
-  a15=(a15+a31);
-  a11=(a11*a16);
-  a11=(a11*a12);
-  a12=(a11*a30);
-  a15=(a15+a12);
-  a15=(a04*a15);
-  a12=(a03*a23);
-  a31=(a04*a22);
-  a12=(a12+a31);
-  a31=(a21*a19);
-  a32=(a31*a06);
-  a33=arg[2][9];
-  a34=casadi_sq(a33);
-  a32=(a32*a34);
-  a35=(a32*a00);
-  a36=(a11*a03);
-  a26=(a21*a26);
-  a26=(a26*a34);
-  a37=(a26*a00);
-  a36=(a36-a37);
-  a16=(a19*a16);
-  a16=(a16*a06);
-  a37=(a16*a12);
-  a36=(a36-a37);
-  a37=(a17*a03);
-  a36=(a36+a37);
-  a27=(a21*a27);
-  a27=(a27*a06);
-  a27=(a27*a34);
-  a37=(a27*a00);
-  a36=(a36-a37);
-  a31=(a31*a05);
-  a31=(a31*a06);
-  a31=(a31*a34);
-  a37=(a31*a00);
-  a38=(a37*a23);
-  a36=(a36+a38);
-  a38=casadi_sq(a21);
-  a38=(a38*a19);
-  a39=(a38*a05);
-  a39=(a39*a06);
-  a39=(a39*a34);
-  a40=(a39*a22);
-  a41=casadi_sq(a01);
-  a42=(a40*a41);
-  a36=(a36+a42);
-  a42=CLIMB_R(2.);
-  a42=(a42*a21);
-  a42=(a42*a19);
-  a05=(a42*a05);
-  a05=(a05*a06);
-  a05=(a05*a33);
-  a43=(a05*a08);
-  a44=(a43*a22);
-  a45=(a44*a01);
-  a36=(a36+a45);
-  a36=(a36/a25);
-  a45=(a20*a36);
-  a46=(a35+a45);
-  a46=(a12*a46);
-  a42=(a42*a06);
-  a42=(a42*a33);
-  a47=(a42*a08);
-  a48=(a47*a01);
-  a38=(a38*a06);
-  a38=(a38*a34);
-  a34=(a38*a41);
-  a49=(a48+a34);
-  a09=(a20*a09);
-  a49=(a49+a09);
-  a50=(a16*a30);
-  a49=(a49+a50);
-  a49=(a24*a49);
-  a46=(a46-a49);
-  a15=(a15+a46);
-  a49=(a07*a36);
-  a50=(a13*a36);
-  a51=(a49+a50);
-  a51=(a03*a51);
-  a15=(a15-a51);
-  a51=arg[1][2];
-  a15=(a15*a51);
-  a52=(a08+a08);
-  a53=(a07*a03);
-  a54=(a13*a03);
+  a05=CLIMB_F(sin)(a05);
+  a08=(a00*a05);
+  a07=(a07-a08);
+  a08=arg[2][4];
+  a09=(a07*a08);
+  a10=arg[2][2];
+  a11=(a01*a10);
+  a12=(a09-a11);
+  a13=arg[1][2];
+  a12=(a12*a13);
+  a14=arg[1][0];
+  a12=(a12-a14);
+  a03=CLIMB_F(cos)(a03);
+  a15=(a02*a09);
+  a15=(a03*a15);
+  a16=arg[1][6];
+  a15=(a15*a16);
+  a12=(a12+a15);
+  if (res[0]!=0) res[0][0]=a12;
+  a11=(a11-a09);
+  a11=(a11*a13);
+  a11=(a14+a11);
+  a11=(a11-a15);
+  if (res[0]!=0) res[0][1]=a11;
+  a11=(a10*a01);
+  a11=(a11*a13);
+  a14=(a14+a11);
+  a11=(-a14);
+  if (res[0]!=0) res[0][2]=a11;
+  if (res[0]!=0) res[0][3]=a14;
+  a14=(a03*a16);
+  if (res[0]!=0) res[0][4]=a14;
+  a14=arg[2][1];
+  a11=(a10*a14);
+  a15=arg[0][5];
+  a09=casadi_sq(a15);
+  a12=(a11*a09);
+  a17=arg[2][3];
+  a18=arg[2][0];
+  a19=(a17*a18);
+  a20=(a19*a09);
+  a21=(a12+a20);
+  a22=arg[2][8];
+  a23=(a22*a10);
+  a23=(a23*a14);
+  a24=(a19*a01);
+  a25=(a08*a14);
+  a26=(a25*a07);
+  a24=(a24-a26);
+  a26=(a11*a01);
+  a24=(a24+a26);
+  a26=arg[2][5];
+  a27=arg[2][6];
+  a26=(a26+a27);
+  a28=casadi_sq(a17);
+  a28=(a28*a18);
+  a26=(a26+a28);
+  a28=casadi_sq(a08);
+  a29=(a28*a14);
+  a26=(a26+a29);
+  a29=casadi_sq(a10);
+  a29=(a29*a14);
+  a26=(a26+a29);
+  a29=-CLIMB_R(2.);
+  a30=(a29*a08);
+  a30=(a30*a10);
+  a30=(a30*a14);
+  a31=(a30*a06);
+  a26=(a26+a31);
+  a31=(a24/a26);
+  a32=(a23*a31);
+  a21=(a21+a32);
+  a17=(a17*a22);
+  a17=(a17*a18);
+  a18=(a17*a31);
+  a21=(a21+a18);
+  a21=(a01*a21);
+  a18=(a00*a06);
+  a32=(a01*a05);
+  a18=(a18+a32);
+  a32=(a02*a08);
+  a33=(a32*a14);
+  a34=arg[2][9];
+  a35=casadi_sq(a34);
+  a33=(a33*a35);
+  a36=(a33*a04);
+  a37=(a17*a00);
+  a27=(a02*a27);
+  a27=(a27*a35);
+  a38=(a27*a04);
+  a37=(a37-a38);
+  a22=(a08*a22);
+  a22=(a22*a14);
+  a38=(a22*a18);
+  a37=(a37-a38);
+  a38=(a23*a00);
+  a37=(a37+a38);
+  a28=(a02*a28);
+  a28=(a28*a14);
+  a28=(a28*a35);
+  a38=(a28*a04);
+  a37=(a37-a38);
+  a32=(a32*a10);
+  a32=(a32*a14);
+  a32=(a32*a35);
+  a38=(a32*a04);
+  a39=(a38*a06);
+  a37=(a37+a39);
+  a39=casadi_sq(a02);
+  a39=(a39*a08);
+  a40=(a39*a10);
+  a40=(a40*a14);
+  a40=(a40*a35);
+  a41=(a40*a05);
+  a42=casadi_sq(a03);
+  a43=(a41*a42);
+  a37=(a37+a43);
+  a43=CLIMB_R(2.);
+  a43=(a43*a02);
+  a43=(a43*a08);
+  a10=(a43*a10);
+  a10=(a10*a14);
+  a10=(a10*a34);
+  a44=(a10*a15);
+  a45=(a44*a05);
+  a46=(a45*a03);
+  a37=(a37+a46);
+  a37=(a37/a26);
+  a46=(a25*a37);
+  a47=(a36+a46);
+  a47=(a18*a47);
+  a43=(a43*a14);
+  a43=(a43*a34);
+  a48=(a43*a15);
+  a49=(a48*a03);
+  a39=(a39*a14);
+  a39=(a39*a35);
+  a35=(a39*a42);
+  a50=(a49+a35);
+  a09=(a25*a09);
+  a50=(a50+a09);
+  a51=(a22*a31);
+  a50=(a50+a51);
+  a50=(a07*a50);
+  a47=(a47-a50);
+  a21=(a21+a47);
+  a50=(a11*a37);
+  a51=(a19*a37);
+  a52=(a50+a51);
+  a52=(a00*a52);
+  a21=(a21-a52);
+  a21=(a21*a13);
+  a52=(a15+a15);
+  a53=(a11*a00);
+  a54=(a19*a00);
   a55=(a53+a54);
-  a56=(a20*a12);
+  a56=(a25*a18);
   a55=(a55-a56);
   a55=(a52*a55);
-  a57=(a12*a01);
-  a42=(a42*a57);
-  a55=(a55-a42);
-  a57=(a01*a30);
-  a58=(a22*a57);
-  a58=(a05*a58);
+  a57=(a18*a03);
+  a43=(a43*a57);
+  a55=(a55-a43);
+  a57=(a03*a31);
+  a58=(a05*a57);
+  a58=(a10*a58);
   a55=(a55+a58);
   a58=arg[1][5];
   a55=(a55*a58);
-  a15=(a15+a55);
-  a55=(a23*a30);
-  a55=(a31*a55);
-  a59=(a32*a24);
+  a21=(a21+a55);
+  a55=(a06*a31);
+  a55=(a32*a55);
+  a59=(a33*a07);
   a55=(a55-a59);
-  a60=(a27*a30);
+  a60=(a28*a31);
   a55=(a55-a60);
-  a60=(a26*a30);
+  a60=(a27*a31);
   a55=(a55-a60);
-  a57=(a43*a57);
-  a60=(a41*a30);
-  a60=(a39*a60);
+  a57=(a44*a57);
+  a60=(a42*a31);
+  a60=(a40*a60);
   a57=(a57+a60);
-  a57=(a23*a57);
-  a60=(a37*a30);
-  a61=(a36/a25);
-  a62=(a61*a18);
-  a62=(a29*a62);
+  a57=(a06*a57);
+  a60=(a38*a31);
+  a61=(a37/a26);
+  a62=(a61*a24);
+  a62=(a30*a62);
   a60=(a60-a62);
-  a60=(a22*a60);
+  a60=(a05*a60);
   a57=(a57-a60);
-  a57=(a57+a46);
-  a57=(a21*a57);
+  a57=(a57+a47);
+  a57=(a02*a57);
   a55=(a55+a57);
-  a55=(a01*a55);
-  a57=(a44*a30);
-  a47=(a47*a12);
-  a57=(a57-a47);
-  a46=(a01+a01);
-  a30=(a40*a30);
-  a60=(a38*a12);
-  a30=(a30-a60);
-  a30=(a46*a30);
-  a57=(a57+a30);
-  a57=(a00*a57);
+  a55=(a03*a55);
+  a57=(a45*a31);
+  a48=(a48*a18);
+  a57=(a57-a48);
+  a47=(a03+a03);
+  a31=(a41*a31);
+  a60=(a39*a18);
+  a31=(a31-a60);
+  a31=(a47*a31);
+  a57=(a57+a31);
+  a57=(a04*a57);
   a55=(a55-a57);
-  a55=(a55*a02);
-  a15=(a15+a55);
-  if (res[0]!=0) res[0][1]=a15;
-  a15=arg[2][11];
-  a36=(a36/a15);
-  a55=(a07*a36);
-  a57=(a13*a36);
+  a55=(a55*a16);
+  a21=(a21+a55);
+  if (res[0]!=0) res[0][5]=a21;
+  a21=arg[2][11];
+  a37=(a37/a21);
+  a55=(a11*a37);
+  a57=(a19*a37);
   a55=(a55+a57);
-  a57=(a10-a55);
-  a57=(a57+a14);
-  a30=(a54-a56);
-  a30=(a30+a53);
-  a30=(a30/a15);
-  a62=(a18-a30);
-  a63=(a62/a25);
+  a57=(a12-a55);
+  a57=(a57+a20);
+  a31=(a54-a56);
+  a31=(a31+a53);
+  a31=(a31/a21);
+  a62=(a24-a31);
+  a63=(a62/a26);
+  a64=(a23*a63);
+  a57=(a57+a64);
   a64=(a17*a63);
   a57=(a57+a64);
-  a64=(a11*a63);
-  a57=(a57+a64);
-  a57=(a04*a57);
-  a64=(a35/a15);
-  a36=(a20*a36);
-  a64=(a64+a36);
-  a36=(a64-a48);
-  a36=(a36-a34);
-  a36=(a36-a09);
-  a65=(a16*a63);
-  a36=(a36-a65);
-  a36=(a24*a36);
-  a28=(a28*a21);
-  a28=(a28*a19);
-  a28=(a28*a06);
-  a28=(a28*a33);
-  a08=(a28*a08);
-  a33=(a08*a01);
-  a33=(a33/a15);
-  a06=(a34/a15);
-  a19=(a33-a06);
-  a65=(a09/a15);
-  a19=(a19-a65);
-  a19=(a19-a35);
-  a19=(a19-a45);
-  a19=(a12*a19);
-  a36=(a36-a19);
-  a57=(a57+a36);
-  a19=(a10/a15);
-  a66=(a14/a15);
-  a19=(a19+a66);
-  a66=(a19+a49);
-  a66=(a66+a50);
-  a66=(a03*a66);
+  a57=(a01*a57);
+  a64=(a36/a21);
+  a37=(a25*a37);
+  a64=(a64+a37);
+  a37=(a64-a49);
+  a37=(a37-a35);
+  a37=(a37-a09);
+  a65=(a22*a63);
+  a37=(a37-a65);
+  a37=(a07*a37);
+  a29=(a29*a02);
+  a29=(a29*a08);
+  a29=(a29*a14);
+  a29=(a29*a34);
+  a15=(a29*a15);
+  a34=(a15*a03);
+  a34=(a34/a21);
+  a14=(a35/a21);
+  a08=(a34-a14);
+  a65=(a09/a21);
+  a08=(a08-a65);
+  a08=(a08-a36);
+  a08=(a08-a46);
+  a08=(a18*a08);
+  a37=(a37-a08);
+  a57=(a57+a37);
+  a08=(a12/a21);
+  a66=(a20/a21);
+  a08=(a08+a66);
+  a66=(a08+a50);
+  a66=(a66+a51);
+  a66=(a00*a66);
   a57=(a57-a66);
-  a57=(a57*a51);
-  a66=(a24/a15);
-  a67=(a01*a66);
-  a28=(a28*a67);
-  a67=(a28-a42);
-  a68=(a04/a15);
-  a07=(a07*a68);
-  a20=(a20*a66);
-  a69=(a07-a20);
-  a13=(a13*a68);
-  a69=(a69+a13);
+  a57=(a57*a13);
+  a66=(a07/a21);
+  a67=(a03*a66);
+  a29=(a29*a67);
+  a67=(a29-a43);
+  a68=(a01/a21);
+  a11=(a11*a68);
+  a25=(a25*a66);
+  a69=(a11-a25);
+  a19=(a19*a68);
+  a69=(a69+a19);
   a69=(a69+a53);
   a69=(a69+a54);
   a69=(a69-a56);
   a69=(a52*a69);
   a67=(a67+a69);
-  a69=(a01*a63);
-  a68=(a22*a69);
-  a68=(a05*a68);
+  a69=(a03*a63);
+  a68=(a05*a69);
+  a68=(a10*a68);
   a67=(a67+a68);
   a67=(a67*a58);
   a57=(a57+a67);
-  a15=(a12/a15);
-  a32=(a32*a15);
-  a15=(a32-a59);
-  a67=(a23*a63);
-  a67=(a31*a67);
-  a15=(a15+a67);
+  a21=(a18/a21);
+  a33=(a33*a21);
+  a21=(a33-a59);
+  a67=(a06*a63);
+  a67=(a32*a67);
+  a21=(a21+a67);
+  a67=(a28*a63);
+  a21=(a21-a67);
   a67=(a27*a63);
-  a15=(a15-a67);
-  a67=(a26*a63);
-  a15=(a15-a67);
-  a69=(a43*a69);
-  a67=(a41*a63);
-  a67=(a39*a67);
+  a21=(a21-a67);
+  a69=(a44*a69);
+  a67=(a42*a63);
+  a67=(a40*a67);
   a69=(a69+a67);
-  a69=(a23*a69);
-  a67=(a37*a63);
+  a69=(a06*a69);
+  a67=(a38*a63);
   a62=(a61*a62);
-  a62=(a29*a62);
+  a62=(a30*a62);
   a67=(a67-a62);
-  a67=(a22*a67);
+  a67=(a05*a67);
   a69=(a69-a67);
-  a69=(a69+a36);
-  a69=(a21*a69);
-  a15=(a15+a69);
-  a15=(a01*a15);
-  a08=(a08*a66);
-  a69=(a08-a47);
-  a36=(a44*a63);
-  a69=(a69+a36);
-  a63=(a40*a63);
-  a38=(a38*a66);
-  a66=(a38+a60);
+  a69=(a69+a37);
+  a69=(a02*a69);
+  a21=(a21+a69);
+  a21=(a03*a21);
+  a15=(a15*a66);
+  a69=(a15-a48);
+  a37=(a45*a63);
+  a69=(a69+a37);
+  a63=(a41*a63);
+  a39=(a39*a66);
+  a66=(a39+a60);
   a63=(a63-a66);
-  a63=(a46*a63);
+  a63=(a47*a63);
   a69=(a69+a63);
-  a69=(a00*a69);
-  a15=(a15-a69);
-  a15=(a15*a02);
-  a57=(a57+a15);
-  if (res[0]!=0) res[0][2]=a57;
-  if (res[0]!=0) res[0][3]=a57;
-  a55=(a55+a10);
-  a55=(a55+a14);
-  a30=(a30+a18);
-  a25=(a30/a25);
-  a17=(a17*a25);
+  a69=(a04*a69);
+  a21=(a21-a69);
+  a21=(a21*a16);
+  a57=(a57+a21);
+  if (res[0]!=0) res[0][6]=a57;
+  if (res[0]!=0) res[0][7]=a57;
+  a55=(a55+a12);
+  a55=(a55+a20);
+  a31=(a31+a24);
+  a26=(a31/a26);
+  a23=(a23*a26);
+  a55=(a55+a23);
+  a17=(a17*a26);
   a55=(a55+a17);
-  a11=(a11*a25);
-  a55=(a55+a11);
-  a04=(a04*a55);
-  a64=(a64+a48);
-  a64=(a64+a34);
+  a01=(a01*a55);
+  a64=(a64+a49);
+  a64=(a64+a35);
   a64=(a64+a09);
-  a16=(a16*a25);
-  a64=(a64+a16);
-  a24=(a24*a64);
-  a06=(a06-a33);
-  a06=(a06+a65);
-  a06=(a06-a35);
-  a06=(a06-a45);
-  a12=(a12*a06);
-  a24=(a24+a12);
-  a04=(a04-a24);
-  a49=(a49-a19);
-  a49=(a49+a50);
-  a03=(a03*a49);
-  a04=(a04-a03);
-  a04=(a04*a51);
-  a20=(a20-a07);
-  a20=(a20-a13);
-  a20=(a20+a53);
-  a20=(a20+a54);
-  a20=(a20-a56);
-  a52=(a52*a20);
-  a28=(a28+a42);
-  a52=(a52-a28);
-  a28=(a01*a25);
-  a42=(a22*a28);
-  a05=(a05*a42);
-  a52=(a52+a05);
-  a52=(a52*a58);
-  a04=(a04+a52);
-  a52=(a23*a25);
-  a31=(a31*a52);
-  a32=(a32+a59);
-  a31=(a31-a32);
-  a27=(a27*a25);
-  a31=(a31-a27);
-  a26=(a26*a25);
-  a31=(a31-a26);
-  a43=(a43*a28);
-  a41=(a41*a25);
-  a39=(a39*a41);
-  a43=(a43+a39);
-  a23=(a23*a43);
-  a37=(a37*a25);
-  a61=(a61*a30);
-  a29=(a29*a61);
-  a37=(a37-a29);
-  a22=(a22*a37);
-  a23=(a23-a22);
-  a23=(a23-a24);
-  a21=(a21*a23);
-  a31=(a31+a21);
-  a01=(a01*a31);
-  a44=(a44*a25);
-  a08=(a08+a47);
-  a44=(a44-a08);
-  a38=(a38-a60);
-  a40=(a40*a25);
-  a38=(a38+a40);
-  a46=(a46*a38);
-  a44=(a44+a46);
-  a00=(a00*a44);
+  a22=(a22*a26);
+  a64=(a64+a22);
+  a07=(a07*a64);
+  a14=(a14-a34);
+  a14=(a14+a65);
+  a14=(a14-a36);
+  a14=(a14-a46);
+  a18=(a18*a14);
+  a07=(a07+a18);
+  a01=(a01-a07);
+  a50=(a50-a08);
+  a50=(a50+a51);
+  a00=(a00*a50);
   a01=(a01-a00);
-  a01=(a01*a02);
-  a04=(a04+a01);
-  if (res[0]!=0) res[0][4]=a04;
-  if (res[0]!=0) res[0][5]=a04;
+  a01=(a01*a13);
+  a25=(a25-a11);
+  a25=(a25-a19);
+  a25=(a25+a53);
+  a25=(a25+a54);
+  a25=(a25-a56);
+  a52=(a52*a25);
+  a29=(a29+a43);
+  a52=(a52-a29);
+  a29=(a03*a26);
+  a43=(a05*a29);
+  a10=(a10*a43);
+  a52=(a52+a10);
+  a52=(a52*a58);
+  a01=(a01+a52);
+  a52=(a06*a26);
+  a32=(a32*a52);
+  a33=(a33+a59);
+  a32=(a32-a33);
+  a28=(a28*a26);
+  a32=(a32-a28);
+  a27=(a27*a26);
+  a32=(a32-a27);
+  a44=(a44*a29);
+  a42=(a42*a26);
+  a40=(a40*a42);
+  a44=(a44+a40);
+  a06=(a06*a44);
+  a38=(a38*a26);
+  a61=(a61*a31);
+  a30=(a30*a61);
+  a38=(a38-a30);
+  a05=(a05*a38);
+  a06=(a06-a05);
+  a06=(a06-a07);
+  a02=(a02*a06);
+  a32=(a32+a02);
+  a03=(a03*a32);
+  a45=(a45*a26);
+  a15=(a15+a48);
+  a45=(a45-a15);
+  a39=(a39-a60);
+  a41=(a41*a26);
+  a39=(a39+a41);
+  a47=(a47*a39);
+  a45=(a45+a47);
+  a04=(a04*a45);
+  a03=(a03-a04);
+  a03=(a03*a16);
+  a01=(a01+a03);
+  if (res[0]!=0) res[0][8]=a01;
+  if (res[0]!=0) res[0][9]=a01;
   return 0;
 }
 
@@ -4001,7 +4152,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_rates_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_stance_times:(p[12])->(ts_tmax[2]) */
+/* dsac_e_stance_times:(p[13])->(ts_tmax[2]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4101,7 +4252,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_times_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_stance_contact:(x[7],p[12])->(nt[2]) */
+/* dsac_e_stance_contact:(x[7],p[13])->(nt[2]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4355,16 +4506,23 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_e_stance_enabled:(x[7],p[12])->(enabled[6]) */
+/* dsac_e_stance_enabled:(x[7],p[13])->(enabled[10]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
-  a00=CLIMB_R(1.);
+  a00=-CLIMB_R(5.0000000000000000e-01);
+  a01=arg[1][12];
+  a00=(a00+a01);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  a00=CLIMB_R(1.);
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a00;
   a00=arg[1][11];
   a01=(CLIMB_R(1.)/a00);
   a02=arg[1][0];
@@ -4432,16 +4590,16 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a06=(a06*a00);
   a00=(a05+a06);
   a03=casadi_fmin(a01,a00);
-  if (res[0]!=0) res[0][2]=a03;
+  if (res[0]!=0) res[0][6]=a03;
   a00=(-a00);
   a00=casadi_fmin(a01,a00);
-  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][7]=a00;
   a05=(a05-a06);
   a06=casadi_fmin(a01,a05);
-  if (res[0]!=0) res[0][4]=a06;
+  if (res[0]!=0) res[0][8]=a06;
   a05=(-a05);
   a01=casadi_fmin(a01,a05);
-  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][9]=a01;
   return 0;
 }
 
@@ -4532,7 +4690,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_enabled_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_pre:(p[12])->(c[24]) */
+/* dsac_e_stance_slip_pos_pre:(p[13])->(c[24]) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4727,7 +4885,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_pre_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_f:(x[8],pc[36])->(xdot[8]) */
+/* dsac_e_stance_slip_pos_f:(x[8],pc[37])->(xdot[8]) */
 static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4742,11 +4900,11 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][12];
+  a01=arg[1][13];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][13];
+  a05=arg[1][14];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -4759,18 +4917,18 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][14];
+  a11=arg[1][15];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][15];
-  a13=arg[1][16];
+  a12=arg[1][16];
+  a13=arg[1][17];
   a14=casadi_sq(a04);
   a13=(a13+a14);
   a13=CLIMB_F(sqrt)(a13);
   a14=(a12/a13);
   a15=(a04*a14);
-  a16=arg[1][18];
-  a17=arg[1][19];
+  a16=arg[1][19];
+  a17=arg[1][20];
   a17=(a17*a09);
   a16=(a16+a17);
   a17=(a04/a13);
@@ -4786,7 +4944,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a21=(a21-a22);
   a22=casadi_sq(a21);
   a20=(a20+a22);
-  a22=arg[1][20];
+  a22=arg[1][21];
   a20=(a20+a22);
   a22=(a14*a17);
   a23=casadi_sq(a22);
@@ -4887,24 +5045,24 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11*a19);
   a35=(a11*a02);
   a34=(a34-a35);
-  a35=arg[1][21];
+  a35=arg[1][22];
   a35=(a35*a08);
   a36=(a35*a10);
   a34=(a34+a36);
-  a36=arg[1][22];
+  a36=arg[1][23];
   a37=(a36*a25);
   a07=CLIMB_F(cos)(a07);
   a38=casadi_sq(a07);
   a37=(a37*a38);
   a34=(a34+a37);
-  a37=arg[1][23];
+  a37=arg[1][24];
   a37=(a37*a00);
   a37=(a37*a25);
   a37=(a37*a07);
   a34=(a34+a37);
   a04=(a04*a34);
   a24=(a24/a27);
-  a37=arg[1][24];
+  a37=arg[1][25];
   a01=(a01*a03);
   a37=(a37+a01);
   a33=(a33*a10);
@@ -4916,7 +5074,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a36=(a36*a38);
   a36=(a36*a10);
   a37=(a37-a36);
-  a36=arg[1][25];
+  a36=arg[1][26];
   a36=(a36*a00);
   a36=(a36*a07);
   a36=(a36*a10);
@@ -4924,29 +5082,29 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a24=(a24*a37);
   a04=(a04+a24);
   a16=(a16/a27);
-  a24=arg[1][26];
+  a24=arg[1][27];
   a24=(a24*a02);
-  a36=arg[1][27];
+  a36=arg[1][28];
   a36=(a36*a08);
   a24=(a24-a36);
-  a35=arg[1][28];
+  a35=arg[1][29];
   a35=(a35*a25);
   a24=(a24-a35);
-  a11=arg[1][29];
+  a11=arg[1][30];
   a11=(a11*a02);
   a24=(a24+a11);
-  a11=arg[1][30];
+  a11=arg[1][31];
   a11=(a11*a08);
   a24=(a24-a11);
-  a02=arg[1][31];
+  a02=arg[1][32];
   a02=(a02*a08);
   a02=(a02*a09);
   a24=(a24+a02);
-  a02=arg[1][32];
+  a02=arg[1][33];
   a02=(a02*a06);
   a02=(a02*a38);
   a24=(a24+a02);
-  a02=arg[1][33];
+  a02=arg[1][34];
   a02=(a02*a00);
   a02=(a02*a06);
   a02=(a02*a07);
@@ -4988,12 +5146,12 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a13;
   a13=arg[1][9];
   if (res[0]!=0) res[0][6]=a13;
-  a13=arg[1][34];
+  a13=arg[1][35];
   a14=(a13*a04);
   a14=(a14*a09);
   a09=arg[1][6];
   a09=(a09*a04);
-  a26=arg[1][17];
+  a26=arg[1][18];
   a26=(a26*a04);
   a09=(a09+a26);
   a09=(a09+a36);
@@ -5009,7 +5167,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a13=(a13*a19);
   a13=(a13*a06);
   a14=(a14-a13);
-  a13=arg[1][35];
+  a13=arg[1][36];
   a13=(a13*a07);
   a14=(a14*a13);
   if (res[0]!=0) res[0][7]=a14;
@@ -5103,7 +5261,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_f_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_jac:(x[7],p[12])->(df_dx[7x7]) */
+/* dsac_e_stance_slip_pos_jac:(x[7],p[13])->(df_dx[7x7]) */
 static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -6249,7 +6407,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_mass:(x[7],p[12])->(M[3x3]) */
+/* dsac_e_stance_slip_pos_mass:(x[7],p[13])->(M[3x3]) */
 static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -6408,7 +6566,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_mass_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_guards:(x[7],p[12])->(g[5]) */
+/* dsac_e_stance_slip_pos_guards:(x[7],p[13])->(g[9]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -6417,292 +6575,308 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40;
-  a00=arg[0][6];
-  a01=CLIMB_F(sin)(a00);
-  if (res[0]!=0) res[0][0]=a01;
-  a02=arg[1][11];
-  a03=arg[1][0];
-  a04=arg[1][1];
-  a05=(a03+a04);
-  a06=CLIMB_R(1.);
-  a07=casadi_sq(a05);
-  a07=(a06+a07);
-  a08=arg[1][3];
-  a09=(a08*a03);
-  a10=arg[0][2];
-  a11=CLIMB_F(cos)(a10);
-  a12=(a09*a11);
-  a13=arg[1][4];
-  a14=(a13*a04);
-  a15=arg[1][10];
-  a16=(a15*a01);
-  a17=CLIMB_F(cos)(a16);
-  a18=(a11*a17);
-  a10=CLIMB_F(sin)(a10);
-  a16=CLIMB_F(sin)(a16);
-  a19=(a10*a16);
-  a18=(a18-a19);
-  a19=(a14*a18);
-  a12=(a12-a19);
-  a19=arg[1][2];
-  a20=(a19*a04);
-  a21=(a20*a11);
-  a12=(a12+a21);
-  a21=casadi_sq(a12);
-  a07=(a07+a21);
-  a07=CLIMB_F(sqrt)(a07);
-  a21=(a05/a07);
-  a22=(a21/a07);
-  a23=casadi_sq(a22);
-  a24=casadi_sq(a21);
-  a06=(a06-a24);
-  a24=casadi_sq(a06);
-  a23=(a23+a24);
-  a24=casadi_sq(a02);
-  a23=(a23+a24);
-  a24=(a12/a07);
-  a25=(a21*a24);
-  a26=casadi_sq(a25);
-  a23=(a23+a26);
-  a23=CLIMB_F(sqrt)(a23);
-  a02=(a02/a23);
-  a26=arg[1][8];
-  a27=(a26*a03);
-  a28=(a26*a04);
-  a27=(a27+a28);
-  a28=arg[0][5];
-  a29=casadi_sq(a28);
-  a30=(a09*a29);
-  a31=(a30*a11);
-  a27=(a27+a31);
-  a31=(a14*a29);
-  a32=(a31*a18);
-  a27=(a27-a32);
-  a29=(a20*a29);
-  a32=(a29*a11);
-  a27=(a27+a32);
-  a32=(a15*a13);
-  a33=(a32*a04);
+  a00=arg[1][7];
+  a01=arg[0][0];
+  a02=(a00-a01);
+  a03=arg[1][4];
+  a04=arg[0][2];
+  a05=CLIMB_F(sin)(a04);
+  a06=arg[1][10];
+  a07=arg[0][6];
+  a08=CLIMB_F(sin)(a07);
+  a09=(a06*a08);
+  a10=CLIMB_F(cos)(a09);
+  a11=(a05*a10);
+  a04=CLIMB_F(cos)(a04);
+  a09=CLIMB_F(sin)(a09);
+  a12=(a04*a09);
+  a11=(a11+a12);
+  a12=(a03*a11);
+  a13=(a02+a12);
+  a14=arg[1][2];
+  a15=(a14*a05);
+  a13=(a13-a15);
+  if (res[0]!=0) res[0][0]=a13;
+  a00=(a00+a01);
+  a12=(a00-a12);
+  a12=(a12+a15);
+  if (res[0]!=0) res[0][1]=a12;
+  a02=(a02-a15);
+  if (res[0]!=0) res[0][2]=a02;
+  a00=(a00+a15);
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a08;
+  a00=arg[1][11];
+  a15=arg[1][0];
+  a02=arg[1][1];
+  a12=(a15+a02);
+  a01=CLIMB_R(1.);
+  a13=casadi_sq(a12);
+  a13=(a01+a13);
+  a16=arg[1][3];
+  a17=(a16*a15);
+  a18=(a17*a04);
+  a19=(a03*a02);
+  a20=(a04*a10);
+  a21=(a05*a09);
+  a20=(a20-a21);
+  a21=(a19*a20);
+  a18=(a18-a21);
+  a21=(a14*a02);
+  a22=(a21*a04);
+  a18=(a18+a22);
+  a22=casadi_sq(a18);
+  a13=(a13+a22);
+  a13=CLIMB_F(sqrt)(a13);
+  a22=(a12/a13);
+  a23=(a22/a13);
+  a24=casadi_sq(a23);
+  a25=casadi_sq(a22);
+  a01=(a01-a25);
+  a25=casadi_sq(a01);
+  a24=(a24+a25);
+  a25=casadi_sq(a00);
+  a24=(a24+a25);
+  a25=(a18/a13);
+  a26=(a22*a25);
+  a27=casadi_sq(a26);
+  a24=(a24+a27);
+  a24=CLIMB_F(sqrt)(a24);
+  a00=(a00/a24);
+  a27=arg[1][8];
+  a28=(a27*a15);
+  a29=(a27*a02);
+  a28=(a28+a29);
+  a29=arg[0][5];
+  a30=casadi_sq(a29);
+  a31=(a17*a30);
+  a32=(a31*a04);
+  a28=(a28+a32);
+  a32=(a19*a30);
+  a33=(a32*a20);
+  a28=(a28-a33);
+  a30=(a21*a30);
+  a04=(a30*a04);
+  a28=(a28+a04);
+  a04=(a06*a03);
+  a33=(a04*a02);
   a34=arg[1][9];
   a35=casadi_sq(a34);
   a33=(a33*a35);
-  a33=(a33*a01);
-  a36=(a10*a17);
-  a11=(a11*a16);
-  a36=(a36+a11);
-  a11=(a33*a36);
-  a27=(a27+a11);
-  a11=casadi_sq(a15);
-  a11=(a11*a13);
-  a37=(a11*a04);
+  a33=(a33*a08);
+  a36=(a33*a11);
+  a28=(a28+a36);
+  a36=casadi_sq(a06);
+  a36=(a36*a03);
+  a37=(a36*a02);
   a37=(a37*a35);
-  a00=CLIMB_F(cos)(a00);
-  a38=casadi_sq(a00);
+  a07=CLIMB_F(cos)(a07);
+  a38=casadi_sq(a07);
   a39=(a37*a38);
-  a39=(a39*a18);
-  a27=(a27-a39);
+  a39=(a39*a20);
+  a28=(a28-a39);
   a39=-CLIMB_R(2.);
-  a40=(a39*a15);
-  a40=(a40*a13);
-  a40=(a40*a04);
+  a40=(a39*a06);
+  a40=(a40*a03);
+  a40=(a40*a02);
   a40=(a40*a34);
-  a40=(a40*a28);
-  a40=(a40*a00);
-  a40=(a40*a18);
-  a27=(a27+a40);
-  a40=(a02*a27);
-  a06=(a06/a23);
-  a31=(a31*a36);
-  a30=(a30*a10);
-  a31=(a31-a30);
-  a29=(a29*a10);
-  a31=(a31-a29);
-  a33=(a33*a18);
-  a31=(a31+a33);
-  a37=(a37*a36);
+  a40=(a40*a29);
+  a40=(a40*a07);
+  a40=(a40*a20);
+  a28=(a28+a40);
+  a40=(a00*a28);
+  a01=(a01/a24);
+  a32=(a32*a11);
+  a31=(a31*a05);
+  a32=(a32-a31);
+  a30=(a30*a05);
+  a32=(a32-a30);
+  a33=(a33*a20);
+  a32=(a32+a33);
+  a37=(a37*a11);
   a37=(a37*a38);
-  a31=(a31+a37);
+  a32=(a32+a37);
   a37=CLIMB_R(2.);
-  a37=(a37*a15);
-  a37=(a37*a13);
-  a33=(a37*a04);
+  a37=(a37*a06);
+  a37=(a37*a03);
+  a33=(a37*a02);
   a33=(a33*a34);
-  a33=(a33*a28);
-  a33=(a33*a36);
-  a33=(a33*a00);
-  a31=(a31+a33);
-  a33=(a06*a31);
+  a33=(a33*a29);
+  a33=(a33*a11);
+  a33=(a33*a07);
+  a32=(a32+a33);
+  a33=(a01*a32);
   a40=(a40-a33);
-  a25=(a25/a23);
-  a33=(a08*a26);
-  a33=(a33*a03);
-  a33=(a33*a10);
-  a18=arg[1][6];
-  a29=(a15*a18);
-  a29=(a29*a35);
-  a29=(a29*a01);
-  a33=(a33-a29);
-  a29=(a13*a26);
-  a29=(a29*a04);
-  a29=(a29*a36);
-  a33=(a33-a29);
-  a26=(a26*a19);
-  a26=(a26*a04);
-  a26=(a26*a10);
-  a33=(a33+a26);
-  a26=casadi_sq(a13);
-  a15=(a15*a26);
-  a15=(a15*a04);
-  a15=(a15*a35);
-  a15=(a15*a01);
-  a33=(a33-a15);
-  a32=(a32*a19);
-  a32=(a32*a04);
-  a32=(a32*a35);
-  a32=(a32*a01);
-  a32=(a32*a17);
-  a33=(a33+a32);
-  a11=(a11*a19);
-  a11=(a11*a04);
-  a11=(a11*a35);
-  a11=(a11*a16);
-  a11=(a11*a38);
-  a33=(a33+a11);
-  a37=(a37*a19);
-  a37=(a37*a04);
+  a26=(a26/a24);
+  a33=(a16*a27);
+  a33=(a33*a15);
+  a33=(a33*a05);
+  a20=arg[1][6];
+  a30=(a06*a20);
+  a30=(a30*a35);
+  a30=(a30*a08);
+  a33=(a33-a30);
+  a30=(a03*a27);
+  a30=(a30*a02);
+  a30=(a30*a11);
+  a33=(a33-a30);
+  a27=(a27*a14);
+  a27=(a27*a02);
+  a27=(a27*a05);
+  a33=(a33+a27);
+  a27=casadi_sq(a03);
+  a06=(a06*a27);
+  a06=(a06*a02);
+  a06=(a06*a35);
+  a06=(a06*a08);
+  a33=(a33-a06);
+  a04=(a04*a14);
+  a04=(a04*a02);
+  a04=(a04*a35);
+  a04=(a04*a08);
+  a04=(a04*a10);
+  a33=(a33+a04);
+  a36=(a36*a14);
+  a36=(a36*a02);
+  a36=(a36*a35);
+  a36=(a36*a09);
+  a36=(a36*a38);
+  a33=(a33+a36);
+  a37=(a37*a14);
+  a37=(a37*a02);
   a37=(a37*a34);
-  a37=(a37*a28);
-  a37=(a37*a16);
-  a37=(a37*a00);
+  a37=(a37*a29);
+  a37=(a37*a09);
+  a37=(a37*a07);
   a33=(a33+a37);
-  a37=(a25*a33);
+  a37=(a26*a33);
   a40=(a40+a37);
-  a37=(a12*a21);
-  a00=arg[1][5];
-  a00=(a00+a18);
-  a08=casadi_sq(a08);
-  a08=(a08*a03);
-  a00=(a00+a08);
-  a26=(a26*a04);
-  a00=(a00+a26);
-  a26=casadi_sq(a19);
-  a26=(a26*a04);
-  a00=(a00+a26);
-  a39=(a39*a13);
-  a39=(a39*a19);
-  a39=(a39*a04);
-  a39=(a39*a17);
-  a00=(a00+a39);
-  a39=(a00*a24);
+  a37=(a18*a22);
+  a07=arg[1][5];
+  a07=(a07+a20);
+  a16=casadi_sq(a16);
+  a16=(a16*a15);
+  a07=(a07+a16);
+  a27=(a27*a02);
+  a07=(a07+a27);
+  a27=casadi_sq(a14);
+  a27=(a27*a02);
+  a07=(a07+a27);
+  a39=(a39*a03);
+  a39=(a39*a14);
+  a39=(a39*a02);
+  a39=(a39*a10);
+  a07=(a07+a39);
+  a39=(a07*a25);
   a37=(a37+a39);
-  a39=(a37/a07);
-  a22=(a22/a23);
-  a17=(a39*a22);
-  a04=(a37*a21);
-  a12=(a12-a04);
-  a04=(a12*a06);
-  a17=(a17+a04);
-  a09=(a09*a10);
-  a14=(a14*a36);
-  a09=(a09-a14);
-  a20=(a20*a10);
-  a09=(a09+a20);
-  a20=(a09*a02);
-  a17=(a17-a20);
-  a37=(a37*a24);
-  a00=(a00-a37);
-  a37=(a00*a25);
-  a17=(a17-a37);
-  a37=(a17*a06);
-  a12=(a12-a37);
-  a37=(a17*a22);
+  a39=(a37/a13);
+  a23=(a23/a24);
+  a10=(a39*a23);
+  a02=(a37*a22);
+  a18=(a18-a02);
+  a02=(a18*a01);
+  a10=(a10+a02);
+  a17=(a17*a05);
+  a19=(a19*a11);
+  a17=(a17-a19);
+  a21=(a21*a05);
+  a17=(a17+a21);
+  a21=(a17*a00);
+  a10=(a10-a21);
+  a37=(a37*a25);
+  a07=(a07-a37);
+  a37=(a07*a26);
+  a10=(a10-a37);
+  a37=(a10*a01);
+  a18=(a18-a37);
+  a37=(a10*a23);
   a37=(a37-a39);
-  a39=(a09*a24);
-  a07=(a39/a07);
-  a20=(a07*a22);
-  a21=(a39*a21);
-  a10=(a21*a06);
-  a20=(a20-a10);
-  a10=(a05*a02);
-  a20=(a20-a10);
-  a39=(a39*a24);
-  a39=(a09-a39);
-  a24=(a39*a25);
-  a20=(a20-a24);
-  a22=(a20*a22);
-  a22=(a22-a07);
-  a07=casadi_sq(a22);
-  a06=(a20*a06);
-  a21=(a21+a06);
-  a06=casadi_sq(a21);
-  a07=(a07+a06);
-  a06=(a20*a02);
-  a05=(a05+a06);
-  a06=casadi_sq(a05);
-  a07=(a07+a06);
-  a06=(a20*a25);
-  a39=(a39+a06);
-  a06=casadi_sq(a39);
-  a07=(a07+a06);
-  a07=CLIMB_F(sqrt)(a07);
-  a22=(a22/a07);
-  a06=(a37*a22);
-  a21=(a21/a07);
-  a24=(a12*a21);
-  a06=(a06-a24);
-  a02=(a17*a02);
-  a09=(a09+a02);
-  a05=(a05/a07);
-  a02=(a09*a05);
-  a06=(a06+a02);
-  a25=(a17*a25);
-  a00=(a00+a25);
-  a39=(a39/a07);
-  a25=(a00*a39);
-  a06=(a06+a25);
-  a25=(a06*a21);
-  a12=(a12+a25);
-  a22=(a06*a22);
-  a37=(a37-a22);
-  a37=casadi_sq(a37);
-  a22=casadi_sq(a12);
-  a37=(a37+a22);
-  a22=(a06*a05);
-  a09=(a09-a22);
-  a22=casadi_sq(a09);
-  a37=(a37+a22);
-  a22=(a06*a39);
-  a00=(a00-a22);
-  a22=casadi_sq(a00);
-  a37=(a37+a22);
-  a37=CLIMB_F(sqrt)(a37);
-  a12=(a12/a37);
-  a12=(a12*a31);
-  a09=(a09/a37);
-  a09=(a09*a27);
-  a12=(a12+a09);
-  a00=(a00/a37);
-  a00=(a00*a33);
-  a12=(a12+a00);
-  a12=(a12/a37);
-  a17=(a17*a12);
-  a40=(a40+a17);
-  a21=(a21*a31);
-  a05=(a05*a27);
+  a39=(a17*a25);
+  a13=(a39/a13);
+  a21=(a13*a23);
+  a22=(a39*a22);
+  a05=(a22*a01);
   a21=(a21-a05);
+  a05=(a12*a00);
+  a21=(a21-a05);
+  a39=(a39*a25);
+  a39=(a17-a39);
+  a25=(a39*a26);
+  a21=(a21-a25);
+  a23=(a21*a23);
+  a23=(a23-a13);
+  a13=casadi_sq(a23);
+  a01=(a21*a01);
+  a22=(a22+a01);
+  a01=casadi_sq(a22);
+  a13=(a13+a01);
+  a01=(a21*a00);
+  a12=(a12+a01);
+  a01=casadi_sq(a12);
+  a13=(a13+a01);
+  a01=(a21*a26);
+  a39=(a39+a01);
+  a01=casadi_sq(a39);
+  a13=(a13+a01);
+  a13=CLIMB_F(sqrt)(a13);
+  a23=(a23/a13);
+  a01=(a37*a23);
+  a22=(a22/a13);
+  a25=(a18*a22);
+  a01=(a01-a25);
+  a00=(a10*a00);
+  a17=(a17+a00);
+  a12=(a12/a13);
+  a00=(a17*a12);
+  a01=(a01+a00);
+  a26=(a10*a26);
+  a07=(a07+a26);
+  a39=(a39/a13);
+  a26=(a07*a39);
+  a01=(a01+a26);
+  a26=(a01*a22);
+  a18=(a18+a26);
+  a23=(a01*a23);
+  a37=(a37-a23);
+  a37=casadi_sq(a37);
+  a23=casadi_sq(a18);
+  a37=(a37+a23);
+  a23=(a01*a12);
+  a17=(a17-a23);
+  a23=casadi_sq(a17);
+  a37=(a37+a23);
+  a23=(a01*a39);
+  a07=(a07-a23);
+  a23=casadi_sq(a07);
+  a37=(a37+a23);
+  a37=CLIMB_F(sqrt)(a37);
+  a18=(a18/a37);
+  a18=(a18*a32);
+  a17=(a17/a37);
+  a17=(a17*a28);
+  a18=(a18+a17);
+  a07=(a07/a37);
+  a07=(a07*a33);
+  a18=(a18+a07);
+  a18=(a18/a37);
+  a10=(a10*a18);
+  a40=(a40+a10);
+  a22=(a22*a32);
+  a12=(a12*a28);
+  a22=(a22-a12);
   a39=(a39*a33);
-  a21=(a21-a39);
-  a06=(a06*a12);
-  a21=(a21+a06);
-  a21=(a21/a07);
-  a20=(a20*a21);
-  a40=(a40-a20);
-  a40=(a40/a23);
-  if (res[0]!=0) res[0][1]=a40;
+  a22=(a22-a39);
+  a01=(a01*a18);
+  a22=(a22+a01);
+  a22=(a22/a13);
+  a21=(a21*a22);
+  a40=(a40-a21);
+  a40=(a40/a24);
+  if (res[0]!=0) res[0][5]=a40;
   a40=arg[0][4];
-  if (res[0]!=0) res[0][2]=a40;
-  if (res[0]!=0) res[0][3]=a40;
-  if (res[0]!=0) res[0][4]=a40;
+  if (res[0]!=0) res[0][6]=a40;
+  if (res[0]!=0) res[0][7]=a40;
+  if (res[0]!=0) res[0][8]=a40;
   return 0;
 }
 
@@ -6793,7 +6967,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_guards_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_fg:(x[8],pc[36])->(xdot[8],g[5]) */
+/* dsac_e_stance_slip_pos_fg:(x[8],pc[37])->(xdot[8],g[9]) */
 static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -6808,11 +6982,11 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a01=arg[0][5];
   if (res[0]!=0) res[0][2]=a01;
-  a02=arg[1][12];
+  a02=arg[1][13];
   a03=arg[0][2];
   a04=CLIMB_F(cos)(a03);
   a05=(a02*a04);
-  a06=arg[1][13];
+  a06=arg[1][14];
   a07=arg[1][10];
   a08=arg[0][6];
   a09=CLIMB_F(sin)(a08);
@@ -6825,18 +6999,18 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11-a12);
   a12=(a06*a11);
   a05=(a05-a12);
-  a12=arg[1][14];
+  a12=arg[1][15];
   a13=(a12*a04);
   a05=(a05+a13);
-  a13=arg[1][15];
-  a14=arg[1][16];
+  a13=arg[1][16];
+  a14=arg[1][17];
   a15=casadi_sq(a05);
   a14=(a14+a15);
   a14=CLIMB_F(sqrt)(a14);
   a15=(a13/a14);
   a16=(a05*a15);
-  a17=arg[1][18];
-  a18=arg[1][19];
+  a17=arg[1][19];
+  a18=arg[1][20];
   a18=(a18*a10);
   a17=(a17+a18);
   a18=(a05/a14);
@@ -6852,7 +7026,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a22=(a22-a23);
   a23=casadi_sq(a22);
   a21=(a21+a23);
-  a23=arg[1][20];
+  a23=arg[1][21];
   a21=(a21+a23);
   a23=(a15*a18);
   a24=casadi_sq(a23);
@@ -6953,24 +7127,24 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12*a20);
   a36=(a12*a03);
   a35=(a35-a36);
-  a36=arg[1][21];
+  a36=arg[1][22];
   a36=(a36*a09);
   a37=(a36*a11);
   a35=(a35+a37);
-  a37=arg[1][22];
+  a37=arg[1][23];
   a38=(a37*a26);
   a08=CLIMB_F(cos)(a08);
   a39=casadi_sq(a08);
   a38=(a38*a39);
   a35=(a35+a38);
-  a38=arg[1][23];
+  a38=arg[1][24];
   a38=(a38*a01);
   a38=(a38*a26);
   a38=(a38*a08);
   a35=(a35+a38);
   a05=(a05*a35);
   a25=(a25/a28);
-  a38=arg[1][24];
+  a38=arg[1][25];
   a02=(a02*a04);
   a38=(a38+a02);
   a34=(a34*a11);
@@ -6982,7 +7156,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37*a39);
   a37=(a37*a11);
   a38=(a38-a37);
-  a37=arg[1][25];
+  a37=arg[1][26];
   a37=(a37*a01);
   a37=(a37*a08);
   a37=(a37*a11);
@@ -6990,33 +7164,33 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(a25*a38);
   a05=(a05+a25);
   a17=(a17/a28);
-  a25=arg[1][26];
+  a25=arg[1][27];
   a25=(a25*a03);
-  a37=arg[1][27];
+  a37=arg[1][28];
   a37=(a37*a09);
   a25=(a25-a37);
-  a36=arg[1][28];
+  a36=arg[1][29];
   a36=(a36*a26);
   a25=(a25-a36);
-  a12=arg[1][29];
+  a12=arg[1][30];
   a12=(a12*a03);
   a25=(a25+a12);
-  a12=arg[1][30];
+  a12=arg[1][31];
   a12=(a12*a09);
   a25=(a25-a12);
-  a03=arg[1][31];
-  a03=(a03*a09);
-  a03=(a03*a10);
-  a25=(a25+a03);
-  a03=arg[1][32];
-  a03=(a03*a07);
-  a03=(a03*a39);
-  a25=(a25+a03);
-  a03=arg[1][33];
-  a03=(a03*a01);
-  a03=(a03*a07);
-  a03=(a03*a08);
-  a25=(a25+a03);
+  a04=arg[1][32];
+  a04=(a04*a09);
+  a04=(a04*a10);
+  a25=(a25+a04);
+  a04=arg[1][33];
+  a04=(a04*a07);
+  a04=(a04*a39);
+  a25=(a25+a04);
+  a04=arg[1][34];
+  a04=(a04*a01);
+  a04=(a04*a07);
+  a04=(a04*a08);
+  a25=(a25+a04);
   a17=(a17*a25);
   a05=(a05+a17);
   a05=(a05/a28);
@@ -7054,12 +7228,12 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a14;
   a14=arg[1][9];
   if (res[0]!=0) res[0][6]=a14;
-  a14=arg[1][34];
+  a14=arg[1][35];
   a15=(a14*a05);
   a15=(a15*a10);
   a10=arg[1][6];
   a10=(a10*a05);
-  a21=arg[1][17];
+  a21=arg[1][18];
   a21=(a21*a05);
   a10=(a10+a21);
   a10=(a10+a37);
@@ -7075,15 +7249,33 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14*a20);
   a14=(a14*a07);
   a15=(a15-a14);
-  a14=arg[1][35];
+  a14=arg[1][36];
   a14=(a14*a08);
   a15=(a15*a14);
   if (res[0]!=0) res[0][7]=a15;
-  if (res[1]!=0) res[1][0]=a09;
-  if (res[1]!=0) res[1][1]=a27;
-  if (res[1]!=0) res[1][2]=a00;
-  if (res[1]!=0) res[1][3]=a00;
-  if (res[1]!=0) res[1][4]=a00;
+  a15=arg[1][7];
+  a14=arg[0][0];
+  a08=(a15-a14);
+  a07=arg[1][4];
+  a07=(a07*a26);
+  a26=(a08+a07);
+  a20=arg[1][2];
+  a20=(a20*a03);
+  a26=(a26-a20);
+  if (res[1]!=0) res[1][0]=a26;
+  a15=(a15+a14);
+  a07=(a15-a07);
+  a07=(a07+a20);
+  if (res[1]!=0) res[1][1]=a07;
+  a08=(a08-a20);
+  if (res[1]!=0) res[1][2]=a08;
+  a15=(a15+a20);
+  if (res[1]!=0) res[1][3]=a15;
+  if (res[1]!=0) res[1][4]=a09;
+  if (res[1]!=0) res[1][5]=a27;
+  if (res[1]!=0) res[1][6]=a00;
+  if (res[1]!=0) res[1][7]=a00;
+  if (res[1]!=0) res[1][8]=a00;
   return 0;
 }
 
@@ -7176,7 +7368,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_fg_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_rates:(x[7],xdot[7],p[12])->(dg_dt[5]) */
+/* dsac_e_stance_slip_pos_rates:(x[7],xdot[7],p[13])->(dg_dt[9]) */
 static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -7189,683 +7381,705 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
   casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
   casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
-  casadi_real a096, a097, a098, a099, a100;
-  a000=arg[0][6];
+  casadi_real a096, a097, a098, a099, a100, a101;
+  a000=arg[0][2];
   a001=CLIMB_F(cos)(a000);
-  a002=arg[1][6];
-  a003=(a001*a002);
-  if (res[0]!=0) res[0][0]=a003;
-  a003=arg[0][2];
-  a004=CLIMB_F(cos)(a003);
-  a005=arg[2][2];
-  a006=arg[2][1];
-  a007=(a005*a006);
-  a008=arg[2][8];
-  a009=arg[2][0];
-  a010=(a008*a009);
-  a011=(a008*a006);
-  a010=(a010+a011);
-  a011=arg[2][3];
-  a012=(a011*a009);
-  a013=arg[0][5];
-  a014=casadi_sq(a013);
-  a015=(a012*a014);
-  a016=(a015*a004);
-  a010=(a010+a016);
-  a016=arg[2][4];
-  a017=(a016*a006);
-  a018=(a017*a014);
-  a019=arg[2][10];
+  a002=arg[2][10];
+  a003=arg[0][6];
+  a004=CLIMB_F(sin)(a003);
+  a005=(a002*a004);
+  a006=CLIMB_F(cos)(a005);
+  a007=(a001*a006);
   a000=CLIMB_F(sin)(a000);
-  a020=(a019*a000);
-  a021=CLIMB_F(cos)(a020);
-  a022=(a004*a021);
-  a003=CLIMB_F(sin)(a003);
-  a020=CLIMB_F(sin)(a020);
-  a023=(a003*a020);
-  a022=(a022-a023);
-  a023=(a018*a022);
-  a010=(a010-a023);
-  a014=(a007*a014);
-  a023=(a014*a004);
-  a010=(a010+a023);
-  a023=(a019*a016);
-  a024=(a023*a006);
-  a025=arg[2][9];
-  a026=casadi_sq(a025);
-  a024=(a024*a026);
-  a027=(a024*a000);
-  a028=(a003*a021);
-  a029=(a004*a020);
-  a028=(a028+a029);
-  a029=(a027*a028);
-  a010=(a010+a029);
-  a029=casadi_sq(a019);
-  a029=(a029*a016);
-  a030=(a029*a006);
-  a030=(a030*a026);
-  a031=casadi_sq(a001);
-  a032=(a030*a031);
-  a033=(a032*a022);
-  a010=(a010-a033);
-  a033=-CLIMB_R(2.);
-  a034=(a033*a019);
-  a034=(a034*a016);
-  a034=(a034*a006);
-  a034=(a034*a025);
-  a035=(a034*a013);
-  a036=(a035*a001);
-  a037=(a036*a022);
-  a010=(a010+a037);
-  a037=(a012*a004);
-  a038=(a017*a022);
-  a037=(a037-a038);
-  a038=(a007*a004);
-  a037=(a037+a038);
-  a038=(a009+a006);
-  a039=CLIMB_R(1.);
-  a040=casadi_sq(a038);
-  a040=(a039+a040);
-  a041=casadi_sq(a037);
-  a040=(a040+a041);
-  a040=CLIMB_F(sqrt)(a040);
-  a041=(a038/a040);
-  a042=(a037*a041);
-  a043=arg[2][5];
-  a044=arg[2][6];
-  a043=(a043+a044);
-  a045=casadi_sq(a011);
-  a045=(a045*a009);
-  a043=(a043+a045);
-  a045=casadi_sq(a016);
-  a046=(a045*a006);
-  a043=(a043+a046);
-  a046=casadi_sq(a005);
-  a046=(a046*a006);
-  a043=(a043+a046);
-  a033=(a033*a016);
-  a033=(a033*a005);
-  a033=(a033*a006);
-  a046=(a033*a021);
-  a043=(a043+a046);
-  a046=(a037/a040);
-  a047=(a043*a046);
-  a042=(a042+a047);
-  a047=(a042/a040);
-  a048=(a041/a040);
-  a049=casadi_sq(a048);
-  a050=casadi_sq(a041);
-  a039=(a039-a050);
-  a050=casadi_sq(a039);
-  a049=(a049+a050);
-  a050=arg[2][11];
-  a051=casadi_sq(a050);
-  a049=(a049+a051);
-  a051=(a041*a046);
+  a005=CLIMB_F(sin)(a005);
+  a008=(a000*a005);
+  a007=(a007-a008);
+  a008=arg[2][4];
+  a009=(a007*a008);
+  a010=arg[2][2];
+  a011=(a001*a010);
+  a012=(a009-a011);
+  a013=arg[1][2];
+  a012=(a012*a013);
+  a014=arg[1][0];
+  a012=(a012-a014);
+  a003=CLIMB_F(cos)(a003);
+  a015=(a002*a009);
+  a015=(a003*a015);
+  a016=arg[1][6];
+  a015=(a015*a016);
+  a012=(a012+a015);
+  if (res[0]!=0) res[0][0]=a012;
+  a011=(a011-a009);
+  a011=(a011*a013);
+  a011=(a014+a011);
+  a011=(a011-a015);
+  if (res[0]!=0) res[0][1]=a011;
+  a011=(a010*a001);
+  a011=(a011*a013);
+  a014=(a014+a011);
+  a011=(-a014);
+  if (res[0]!=0) res[0][2]=a011;
+  if (res[0]!=0) res[0][3]=a014;
+  a014=(a003*a016);
+  if (res[0]!=0) res[0][4]=a014;
+  a014=arg[2][1];
+  a011=(a010*a014);
+  a015=arg[2][8];
+  a009=arg[2][0];
+  a012=(a015*a009);
+  a017=(a015*a014);
+  a012=(a012+a017);
+  a017=arg[2][3];
+  a018=(a017*a009);
+  a019=arg[0][5];
+  a020=casadi_sq(a019);
+  a021=(a018*a020);
+  a022=(a021*a001);
+  a012=(a012+a022);
+  a022=(a008*a014);
+  a023=(a022*a020);
+  a024=(a023*a007);
+  a012=(a012-a024);
+  a020=(a011*a020);
+  a024=(a020*a001);
+  a012=(a012+a024);
+  a024=(a002*a008);
+  a025=(a024*a014);
+  a026=arg[2][9];
+  a027=casadi_sq(a026);
+  a025=(a025*a027);
+  a028=(a025*a004);
+  a029=(a000*a006);
+  a030=(a001*a005);
+  a029=(a029+a030);
+  a030=(a028*a029);
+  a012=(a012+a030);
+  a030=casadi_sq(a002);
+  a030=(a030*a008);
+  a031=(a030*a014);
+  a031=(a031*a027);
+  a032=casadi_sq(a003);
+  a033=(a031*a032);
+  a034=(a033*a007);
+  a012=(a012-a034);
+  a034=-CLIMB_R(2.);
+  a035=(a034*a002);
+  a035=(a035*a008);
+  a035=(a035*a014);
+  a035=(a035*a026);
+  a036=(a035*a019);
+  a037=(a036*a003);
+  a038=(a037*a007);
+  a012=(a012+a038);
+  a038=(a018*a001);
+  a039=(a022*a007);
+  a038=(a038-a039);
+  a039=(a011*a001);
+  a038=(a038+a039);
+  a039=(a009+a014);
+  a040=CLIMB_R(1.);
+  a041=casadi_sq(a039);
+  a041=(a040+a041);
+  a042=casadi_sq(a038);
+  a041=(a041+a042);
+  a041=CLIMB_F(sqrt)(a041);
+  a042=(a039/a041);
+  a043=(a038*a042);
+  a044=arg[2][5];
+  a045=arg[2][6];
+  a044=(a044+a045);
+  a046=casadi_sq(a017);
+  a046=(a046*a009);
+  a044=(a044+a046);
+  a046=casadi_sq(a008);
+  a047=(a046*a014);
+  a044=(a044+a047);
+  a047=casadi_sq(a010);
+  a047=(a047*a014);
+  a044=(a044+a047);
+  a034=(a034*a008);
+  a034=(a034*a010);
+  a034=(a034*a014);
+  a047=(a034*a006);
+  a044=(a044+a047);
+  a047=(a038/a041);
+  a048=(a044*a047);
+  a043=(a043+a048);
+  a048=(a043/a041);
+  a049=(a042/a041);
+  a050=casadi_sq(a049);
+  a051=casadi_sq(a042);
+  a040=(a040-a051);
+  a051=casadi_sq(a040);
+  a050=(a050+a051);
+  a051=arg[2][11];
   a052=casadi_sq(a051);
-  a049=(a049+a052);
-  a049=CLIMB_F(sqrt)(a049);
-  a052=(a048/a049);
-  a053=(a047*a052);
-  a054=(a042*a041);
-  a054=(a037-a054);
-  a055=(a039/a049);
-  a056=(a054*a055);
-  a053=(a053+a056);
-  a056=(a012*a003);
-  a057=(a017*a028);
-  a056=(a056-a057);
-  a057=(a007*a003);
-  a056=(a056+a057);
-  a050=(a050/a049);
-  a057=(a056*a050);
-  a053=(a053-a057);
-  a057=(a042*a046);
-  a057=(a043-a057);
-  a058=(a051/a049);
-  a059=(a057*a058);
-  a053=(a053-a059);
-  a059=(a053/a049);
-  a060=(a053*a052);
-  a060=(a060-a047);
-  a061=(a056*a046);
-  a062=(a061/a040);
-  a063=(a062*a052);
-  a064=(a061*a041);
-  a065=(a064*a055);
-  a063=(a063-a065);
-  a065=(a038*a050);
-  a063=(a063-a065);
-  a065=(a061*a046);
-  a065=(a056-a065);
-  a066=(a065*a058);
-  a063=(a063-a066);
-  a066=(a063*a052);
-  a066=(a066-a062);
-  a067=casadi_sq(a066);
-  a068=(a063*a055);
-  a068=(a064+a068);
-  a069=casadi_sq(a068);
-  a067=(a067+a069);
-  a069=(a063*a050);
-  a069=(a038+a069);
-  a070=casadi_sq(a069);
-  a067=(a067+a070);
-  a070=(a063*a058);
-  a070=(a065+a070);
-  a071=casadi_sq(a070);
-  a067=(a067+a071);
-  a067=CLIMB_F(sqrt)(a067);
-  a071=(a066/a067);
-  a072=(a060*a071);
-  a073=(a053*a055);
-  a073=(a054-a073);
-  a074=(a068/a067);
-  a075=(a073*a074);
-  a072=(a072-a075);
-  a075=(a053*a050);
-  a075=(a056+a075);
-  a076=(a069/a067);
-  a077=(a075*a076);
-  a072=(a072+a077);
-  a077=(a053*a058);
-  a077=(a057+a077);
-  a078=(a070/a067);
-  a079=(a077*a078);
-  a072=(a072+a079);
-  a079=(a063/a049);
-  a080=(a079/a067);
-  a081=(a072*a080);
-  a059=(a059-a081);
-  a081=(a072*a071);
-  a081=(a060-a081);
-  a082=casadi_sq(a081);
-  a083=(a072*a074);
-  a083=(a073+a083);
-  a084=casadi_sq(a083);
-  a082=(a082+a084);
-  a084=(a072*a076);
-  a084=(a075-a084);
-  a085=casadi_sq(a084);
-  a082=(a082+a085);
-  a085=(a072*a078);
-  a085=(a077-a085);
-  a086=casadi_sq(a085);
-  a082=(a082+a086);
-  a082=CLIMB_F(sqrt)(a082);
-  a086=(a059/a082);
-  a087=(a010*a086);
-  a088=(a087/a082);
-  a089=(a084+a084);
-  a090=(a083/a082);
-  a091=(a018*a028);
-  a092=(a015*a003);
-  a091=(a091-a092);
-  a092=(a014*a003);
-  a091=(a091-a092);
-  a092=(a027*a022);
-  a091=(a091+a092);
-  a092=(a030*a028);
-  a093=(a092*a031);
-  a091=(a091+a093);
-  a093=CLIMB_R(2.);
-  a093=(a093*a019);
-  a093=(a093*a016);
-  a094=(a093*a006);
-  a094=(a094*a025);
-  a095=(a094*a013);
-  a096=(a095*a028);
-  a097=(a096*a001);
-  a091=(a091+a097);
-  a097=(a090*a091);
-  a084=(a084/a082);
-  a098=(a084*a010);
-  a097=(a097+a098);
-  a098=(a085/a082);
-  a011=(a011*a008);
-  a011=(a011*a009);
-  a009=(a011*a003);
-  a044=(a019*a044);
-  a044=(a044*a026);
-  a099=(a044*a000);
-  a009=(a009-a099);
-  a016=(a016*a008);
-  a016=(a016*a006);
-  a099=(a016*a028);
-  a009=(a009-a099);
-  a008=(a008*a005);
-  a008=(a008*a006);
-  a099=(a008*a003);
-  a009=(a009+a099);
-  a045=(a019*a045);
-  a045=(a045*a006);
-  a045=(a045*a026);
-  a099=(a045*a000);
-  a009=(a009-a099);
-  a023=(a023*a005);
-  a023=(a023*a006);
-  a023=(a023*a026);
-  a099=(a023*a000);
-  a100=(a099*a021);
-  a009=(a009+a100);
-  a029=(a029*a005);
-  a029=(a029*a006);
-  a029=(a029*a026);
-  a026=(a029*a020);
-  a100=(a026*a031);
-  a009=(a009+a100);
-  a093=(a093*a005);
-  a093=(a093*a006);
-  a093=(a093*a025);
-  a025=(a093*a013);
-  a006=(a025*a020);
-  a005=(a006*a001);
-  a009=(a009+a005);
-  a005=(a098*a009);
-  a097=(a097+a005);
-  a097=(a097/a082);
-  a005=(a097/a082);
-  a005=(a005*a059);
-  a059=(a098/a082);
-  a100=(a009*a086);
-  a059=(a059*a100);
-  a005=(a005+a059);
-  a059=(a084/a082);
-  a059=(a059*a087);
-  a005=(a005+a059);
-  a059=(a090/a082);
-  a087=(a091*a086);
-  a059=(a059*a087);
-  a005=(a005+a059);
-  a059=(a082+a082);
-  a005=(a005/a059);
-  a089=(a089*a005);
-  a088=(a088-a089);
-  a081=(a081+a081);
-  a081=(a081*a005);
-  a089=(a071*a081);
-  a059=(a097*a080);
-  a100=(a100/a082);
-  a085=(a085+a085);
-  a085=(a085*a005);
-  a100=(a100-a085);
-  a085=(a078*a100);
-  a059=(a059+a085);
-  a085=(a076*a088);
-  a059=(a059+a085);
-  a089=(a089-a059);
-  a087=(a087/a082);
-  a083=(a083+a083);
-  a083=(a083*a005);
-  a087=(a087-a083);
-  a083=(a074*a087);
-  a089=(a089+a083);
-  a083=(a076*a089);
-  a083=(a088+a083);
-  a005=(a009*a080);
-  a082=(a072*a100);
-  a005=(a005-a082);
-  a077=(a077*a089);
-  a005=(a005+a077);
-  a077=(a005/a067);
-  a070=(a070+a070);
-  a082=(a074*a091);
-  a059=(a076*a010);
-  a082=(a082-a059);
-  a059=(a078*a009);
-  a082=(a082-a059);
-  a059=(a072*a097);
-  a082=(a082+a059);
-  a082=(a082/a067);
-  a059=(a082/a067);
-  a059=(a059*a079);
-  a079=(a078/a067);
-  a079=(a079*a005);
-  a059=(a059-a079);
-  a079=(a076/a067);
-  a005=(a010*a080);
-  a088=(a072*a088);
-  a005=(a005-a088);
-  a075=(a075*a089);
-  a005=(a005+a075);
-  a079=(a079*a005);
-  a059=(a059-a079);
-  a079=(a074/a067);
-  a075=(a072*a087);
-  a088=(a091*a080);
-  a075=(a075-a088);
-  a073=(a073*a089);
-  a075=(a075-a073);
-  a079=(a079*a075);
-  a059=(a059-a079);
-  a079=(a071/a067);
-  a072=(a072*a081);
-  a060=(a060*a089);
-  a072=(a072+a060);
-  a079=(a079*a072);
-  a059=(a059-a079);
-  a079=(a067+a067);
-  a059=(a059/a079);
-  a070=(a070*a059);
-  a077=(a077+a070);
-  a070=(a058*a077);
-  a079=(a082/a049);
-  a070=(a070-a079);
-  a005=(a005/a067);
-  a069=(a069+a069);
-  a069=(a069*a059);
-  a005=(a005+a069);
-  a069=(a050*a005);
-  a070=(a070+a069);
-  a075=(a075/a067);
-  a068=(a068+a068);
-  a068=(a068*a059);
-  a075=(a075+a068);
-  a068=(a055*a075);
-  a070=(a070+a068);
-  a072=(a072/a067);
-  a066=(a066+a066);
-  a066=(a066*a059);
-  a072=(a072+a066);
-  a066=(a052*a072);
-  a070=(a070+a066);
-  a066=(a058*a070);
-  a066=(a077-a066);
-  a059=(a083+a066);
-  a067=(a055*a070);
-  a067=(a075-a067);
-  a068=(a041*a067);
-  a069=(a046*a066);
-  a068=(a068-a069);
-  a069=(a052*a070);
-  a069=(a069-a072);
-  a079=(a069/a040);
-  a068=(a068+a079);
-  a079=(a046*a068);
-  a059=(a059+a079);
-  a079=(a097/a049);
-  a060=(a078*a089);
-  a100=(a100+a060);
-  a060=(a058*a100);
-  a079=(a079+a060);
-  a060=(a050*a083);
-  a079=(a079+a060);
-  a071=(a071*a089);
-  a071=(a071-a081);
-  a081=(a052*a071);
-  a079=(a079+a081);
-  a089=(a074*a089);
-  a087=(a087-a089);
-  a089=(a055*a087);
-  a079=(a079-a089);
-  a089=(a050*a079);
-  a059=(a059-a089);
-  a089=(a007*a059);
-  a081=(a012*a059);
-  a089=(a089+a081);
-  a078=(a078*a080);
-  a098=(a098*a086);
-  a078=(a078+a098);
-  a098=(a058/a049);
-  a078=(a078+a098);
-  a008=(a008*a078);
-  a089=(a089+a008);
-  a011=(a011*a078);
-  a089=(a089+a011);
-  a090=(a090*a086);
-  a074=(a074*a080);
-  a090=(a090-a074);
-  a074=(a055/a049);
-  a090=(a090-a074);
-  a011=(a014*a090);
-  a089=(a089-a011);
-  a011=(a015*a090);
-  a089=(a089-a011);
-  a089=(a004*a089);
-  a011=(a001*a090);
-  a095=(a095*a011);
-  a059=(a017*a059);
-  a016=(a016*a078);
-  a059=(a059+a016);
-  a095=(a095-a059);
-  a059=(a031*a090);
-  a059=(a030*a059);
-  a095=(a095+a059);
-  a059=(a018*a090);
-  a095=(a095+a059);
-  a076=(a076*a080);
-  a084=(a084*a086);
-  a076=(a076+a084);
-  a084=(a050/a049);
-  a076=(a076+a084);
-  a086=(a027*a076);
-  a095=(a095+a086);
-  a095=(a022*a095);
-  a027=(a027*a090);
-  a036=(a036*a076);
-  a027=(a027+a036);
-  a032=(a032*a076);
-  a027=(a027-a032);
-  a018=(a018*a076);
-  a027=(a027-a018);
-  a018=(a055*a079);
-  a018=(a087+a018);
-  a032=(a052*a079);
-  a032=(a032-a071);
-  a036=(a032/a040);
-  a086=(a058*a079);
-  a086=(a100-a086);
-  a080=(a046*a086);
-  a059=(a041*a018);
-  a080=(a080+a059);
-  a036=(a036-a080);
-  a080=(a041*a036);
-  a080=(a018+a080);
-  a068=(a056*a068);
-  a066=(a061*a066);
-  a068=(a068-a066);
-  a066=(a042*a086);
-  a068=(a068-a066);
-  a043=(a043*a036);
-  a068=(a068+a043);
-  a100=(a053*a100);
-  a077=(a063*a077);
-  a100=(a100+a077);
-  a065=(a065*a070);
-  a100=(a100-a065);
-  a057=(a057*a079);
-  a100=(a100-a057);
-  a057=(a009/a049);
-  a100=(a100+a057);
-  a057=(a100/a049);
-  a051=(a051+a051);
-  a050=(a050*a010);
-  a055=(a055*a091);
-  a050=(a050-a055);
-  a058=(a058*a009);
-  a050=(a050+a058);
-  a097=(a053*a097);
-  a050=(a050+a097);
-  a082=(a063*a082);
-  a050=(a050-a082);
-  a050=(a050/a049);
-  a050=(a050/a049);
-  a052=(a052/a049);
-  a072=(a063*a072);
-  a082=(a062*a070);
-  a072=(a072+a082);
-  a071=(a053*a071);
-  a072=(a072+a071);
-  a071=(a047*a079);
-  a072=(a072+a071);
-  a052=(a052*a072);
   a050=(a050+a052);
-  a098=(a098*a100);
-  a050=(a050+a098);
-  a075=(a063*a075);
-  a064=(a064*a070);
-  a075=(a075-a064);
-  a087=(a053*a087);
-  a075=(a075-a087);
-  a054=(a054*a079);
-  a075=(a075+a054);
-  a091=(a091/a049);
-  a075=(a075-a091);
-  a074=(a074*a075);
-  a050=(a050+a074);
-  a053=(a053*a083);
-  a063=(a063*a005);
-  a053=(a053+a063);
-  a038=(a038*a070);
-  a053=(a053-a038);
-  a056=(a056*a079);
-  a053=(a053-a056);
-  a010=(a010/a049);
-  a053=(a053+a010);
-  a084=(a084*a053);
-  a050=(a050+a084);
-  a084=(a049+a049);
-  a050=(a050/a084);
-  a051=(a051*a050);
-  a057=(a057-a051);
-  a051=(a041*a057);
-  a068=(a068+a051);
-  a051=(a068/a040);
-  a080=(a080+a051);
-  a051=(a037+a037);
-  a062=(a062/a040);
-  a062=(a062*a069);
-  a047=(a047/a040);
-  a047=(a047*a032);
-  a062=(a062+a047);
-  a047=(a046/a040);
-  a047=(a047*a068);
-  a062=(a062+a047);
-  a047=(a048/a040);
-  a072=(a072/a049);
-  a068=(a048+a048);
-  a068=(a068*a050);
-  a072=(a072-a068);
-  a047=(a047*a072);
-  a062=(a062+a047);
-  a061=(a061*a067);
-  a042=(a042*a018);
-  a061=(a061-a042);
-  a037=(a037*a036);
-  a061=(a061+a037);
-  a057=(a046*a057);
-  a061=(a061+a057);
-  a041=(a041+a041);
-  a075=(a075/a049);
-  a039=(a039+a039);
-  a039=(a039*a050);
-  a075=(a075-a039);
-  a041=(a041*a075);
-  a061=(a061-a041);
-  a072=(a072/a040);
-  a061=(a061+a072);
-  a048=(a048*a061);
-  a062=(a062+a048);
+  a052=(a042*a047);
+  a053=casadi_sq(a052);
+  a050=(a050+a053);
+  a050=CLIMB_F(sqrt)(a050);
+  a053=(a049/a050);
+  a054=(a048*a053);
+  a055=(a043*a042);
+  a055=(a038-a055);
+  a056=(a040/a050);
+  a057=(a055*a056);
+  a054=(a054+a057);
+  a057=(a018*a000);
+  a058=(a022*a029);
+  a057=(a057-a058);
+  a058=(a011*a000);
+  a057=(a057+a058);
+  a051=(a051/a050);
+  a058=(a057*a051);
+  a054=(a054-a058);
+  a058=(a043*a047);
+  a058=(a044-a058);
+  a059=(a052/a050);
+  a060=(a058*a059);
+  a054=(a054-a060);
+  a060=(a054/a050);
+  a061=(a054*a053);
+  a061=(a061-a048);
+  a062=(a057*a047);
+  a063=(a062/a041);
+  a064=(a063*a053);
+  a065=(a062*a042);
+  a066=(a065*a056);
+  a064=(a064-a066);
+  a066=(a039*a051);
+  a064=(a064-a066);
+  a066=(a062*a047);
+  a066=(a057-a066);
+  a067=(a066*a059);
+  a064=(a064-a067);
+  a067=(a064*a053);
+  a067=(a067-a063);
+  a068=casadi_sq(a067);
+  a069=(a064*a056);
+  a069=(a065+a069);
+  a070=casadi_sq(a069);
+  a068=(a068+a070);
+  a070=(a064*a051);
+  a070=(a039+a070);
+  a071=casadi_sq(a070);
+  a068=(a068+a071);
+  a071=(a064*a059);
+  a071=(a066+a071);
+  a072=casadi_sq(a071);
+  a068=(a068+a072);
+  a068=CLIMB_F(sqrt)(a068);
+  a072=(a067/a068);
+  a073=(a061*a072);
+  a074=(a054*a056);
+  a074=(a055-a074);
+  a075=(a069/a068);
+  a076=(a074*a075);
+  a073=(a073-a076);
+  a076=(a054*a051);
+  a076=(a057+a076);
+  a077=(a070/a068);
+  a078=(a076*a077);
+  a073=(a073+a078);
+  a078=(a054*a059);
+  a078=(a058+a078);
+  a079=(a071/a068);
+  a080=(a078*a079);
+  a073=(a073+a080);
+  a080=(a064/a050);
+  a081=(a080/a068);
+  a082=(a073*a081);
+  a060=(a060-a082);
+  a082=(a073*a072);
+  a082=(a061-a082);
+  a083=casadi_sq(a082);
+  a084=(a073*a075);
+  a084=(a074+a084);
+  a085=casadi_sq(a084);
+  a083=(a083+a085);
+  a085=(a073*a077);
+  a085=(a076-a085);
+  a086=casadi_sq(a085);
+  a083=(a083+a086);
+  a086=(a073*a079);
+  a086=(a078-a086);
+  a087=casadi_sq(a086);
+  a083=(a083+a087);
+  a083=CLIMB_F(sqrt)(a083);
+  a087=(a060/a083);
+  a088=(a012*a087);
+  a089=(a088/a083);
+  a090=(a085+a085);
+  a091=(a084/a083);
+  a092=(a023*a029);
+  a093=(a021*a000);
+  a092=(a092-a093);
+  a093=(a020*a000);
+  a092=(a092-a093);
+  a093=(a028*a007);
+  a092=(a092+a093);
+  a093=(a031*a029);
+  a094=(a093*a032);
+  a092=(a092+a094);
+  a094=CLIMB_R(2.);
+  a094=(a094*a002);
+  a094=(a094*a008);
+  a095=(a094*a014);
+  a095=(a095*a026);
+  a096=(a095*a019);
+  a097=(a096*a029);
+  a098=(a097*a003);
+  a092=(a092+a098);
+  a098=(a091*a092);
+  a085=(a085/a083);
+  a099=(a085*a012);
+  a098=(a098+a099);
+  a099=(a086/a083);
+  a017=(a017*a015);
+  a017=(a017*a009);
+  a009=(a017*a000);
+  a045=(a002*a045);
+  a045=(a045*a027);
+  a100=(a045*a004);
+  a009=(a009-a100);
+  a008=(a008*a015);
+  a008=(a008*a014);
+  a100=(a008*a029);
+  a009=(a009-a100);
+  a015=(a015*a010);
+  a015=(a015*a014);
+  a100=(a015*a000);
+  a009=(a009+a100);
+  a046=(a002*a046);
+  a046=(a046*a014);
+  a046=(a046*a027);
+  a100=(a046*a004);
+  a009=(a009-a100);
+  a024=(a024*a010);
+  a024=(a024*a014);
+  a024=(a024*a027);
+  a100=(a024*a004);
+  a101=(a100*a006);
+  a009=(a009+a101);
+  a030=(a030*a010);
+  a030=(a030*a014);
+  a030=(a030*a027);
+  a027=(a030*a005);
+  a101=(a027*a032);
+  a009=(a009+a101);
+  a094=(a094*a010);
+  a094=(a094*a014);
+  a094=(a094*a026);
+  a026=(a094*a019);
+  a014=(a026*a005);
+  a010=(a014*a003);
+  a009=(a009+a010);
+  a010=(a099*a009);
+  a098=(a098+a010);
+  a098=(a098/a083);
+  a010=(a098/a083);
+  a010=(a010*a060);
+  a060=(a099/a083);
+  a101=(a009*a087);
+  a060=(a060*a101);
+  a010=(a010+a060);
+  a060=(a085/a083);
+  a060=(a060*a088);
+  a010=(a010+a060);
+  a060=(a091/a083);
+  a088=(a092*a087);
+  a060=(a060*a088);
+  a010=(a010+a060);
+  a060=(a083+a083);
+  a010=(a010/a060);
+  a090=(a090*a010);
+  a089=(a089-a090);
+  a082=(a082+a082);
+  a082=(a082*a010);
+  a090=(a072*a082);
+  a060=(a098*a081);
+  a101=(a101/a083);
+  a086=(a086+a086);
+  a086=(a086*a010);
+  a101=(a101-a086);
+  a086=(a079*a101);
+  a060=(a060+a086);
+  a086=(a077*a089);
+  a060=(a060+a086);
+  a090=(a090-a060);
+  a088=(a088/a083);
+  a084=(a084+a084);
+  a084=(a084*a010);
+  a088=(a088-a084);
+  a084=(a075*a088);
+  a090=(a090+a084);
+  a084=(a077*a090);
+  a084=(a089+a084);
+  a010=(a009*a081);
+  a083=(a073*a101);
+  a010=(a010-a083);
+  a078=(a078*a090);
+  a010=(a010+a078);
+  a078=(a010/a068);
+  a071=(a071+a071);
+  a083=(a075*a092);
+  a060=(a077*a012);
+  a083=(a083-a060);
+  a060=(a079*a009);
+  a083=(a083-a060);
+  a060=(a073*a098);
+  a083=(a083+a060);
+  a083=(a083/a068);
+  a060=(a083/a068);
+  a060=(a060*a080);
+  a080=(a079/a068);
+  a080=(a080*a010);
+  a060=(a060-a080);
+  a080=(a077/a068);
+  a010=(a012*a081);
+  a089=(a073*a089);
+  a010=(a010-a089);
+  a076=(a076*a090);
+  a010=(a010+a076);
+  a080=(a080*a010);
+  a060=(a060-a080);
+  a080=(a075/a068);
+  a076=(a073*a088);
+  a089=(a092*a081);
+  a076=(a076-a089);
+  a074=(a074*a090);
+  a076=(a076-a074);
+  a080=(a080*a076);
+  a060=(a060-a080);
+  a080=(a072/a068);
+  a073=(a073*a082);
+  a061=(a061*a090);
+  a073=(a073+a061);
+  a080=(a080*a073);
+  a060=(a060-a080);
+  a080=(a068+a068);
+  a060=(a060/a080);
+  a071=(a071*a060);
+  a078=(a078+a071);
+  a071=(a059*a078);
+  a080=(a083/a050);
+  a071=(a071-a080);
+  a010=(a010/a068);
+  a070=(a070+a070);
+  a070=(a070*a060);
+  a010=(a010+a070);
+  a070=(a051*a010);
+  a071=(a071+a070);
+  a076=(a076/a068);
+  a069=(a069+a069);
+  a069=(a069*a060);
+  a076=(a076+a069);
+  a069=(a056*a076);
+  a071=(a071+a069);
+  a073=(a073/a068);
+  a067=(a067+a067);
+  a067=(a067*a060);
+  a073=(a073+a067);
+  a067=(a053*a073);
+  a071=(a071+a067);
+  a067=(a059*a071);
+  a067=(a078-a067);
+  a060=(a084+a067);
+  a068=(a056*a071);
+  a068=(a076-a068);
+  a069=(a042*a068);
+  a070=(a047*a067);
+  a069=(a069-a070);
+  a070=(a053*a071);
+  a070=(a070-a073);
+  a080=(a070/a041);
+  a069=(a069+a080);
+  a080=(a047*a069);
+  a060=(a060+a080);
+  a080=(a098/a050);
+  a061=(a079*a090);
+  a101=(a101+a061);
+  a061=(a059*a101);
+  a080=(a080+a061);
+  a061=(a051*a084);
+  a080=(a080+a061);
+  a072=(a072*a090);
+  a072=(a072-a082);
+  a082=(a053*a072);
+  a080=(a080+a082);
+  a090=(a075*a090);
+  a088=(a088-a090);
+  a090=(a056*a088);
+  a080=(a080-a090);
+  a090=(a051*a080);
+  a060=(a060-a090);
+  a090=(a011*a060);
+  a082=(a018*a060);
+  a090=(a090+a082);
+  a079=(a079*a081);
+  a099=(a099*a087);
+  a079=(a079+a099);
+  a099=(a059/a050);
+  a079=(a079+a099);
+  a015=(a015*a079);
+  a090=(a090+a015);
+  a017=(a017*a079);
+  a090=(a090+a017);
+  a091=(a091*a087);
+  a075=(a075*a081);
+  a091=(a091-a075);
+  a075=(a056/a050);
+  a091=(a091-a075);
+  a017=(a020*a091);
+  a090=(a090-a017);
+  a017=(a021*a091);
+  a090=(a090-a017);
+  a090=(a001*a090);
+  a017=(a003*a091);
+  a096=(a096*a017);
+  a060=(a022*a060);
+  a008=(a008*a079);
+  a060=(a060+a008);
+  a096=(a096-a060);
+  a060=(a032*a091);
+  a060=(a031*a060);
+  a096=(a096+a060);
+  a060=(a023*a091);
+  a096=(a096+a060);
+  a077=(a077*a081);
+  a085=(a085*a087);
+  a077=(a077+a085);
+  a085=(a051/a050);
+  a077=(a077+a085);
+  a087=(a028*a077);
+  a096=(a096+a087);
+  a096=(a007*a096);
+  a028=(a028*a091);
+  a037=(a037*a077);
+  a028=(a028+a037);
+  a033=(a033*a077);
+  a028=(a028-a033);
+  a023=(a023*a077);
+  a028=(a028-a023);
+  a023=(a056*a080);
+  a023=(a088+a023);
+  a033=(a053*a080);
+  a033=(a033-a072);
+  a037=(a033/a041);
+  a087=(a059*a080);
+  a087=(a101-a087);
+  a081=(a047*a087);
+  a060=(a042*a023);
+  a081=(a081+a060);
+  a037=(a037-a081);
+  a081=(a042*a037);
+  a081=(a023+a081);
+  a069=(a057*a069);
+  a067=(a062*a067);
+  a069=(a069-a067);
+  a067=(a043*a087);
+  a069=(a069-a067);
+  a044=(a044*a037);
+  a069=(a069+a044);
+  a101=(a054*a101);
+  a078=(a064*a078);
+  a101=(a101+a078);
+  a066=(a066*a071);
+  a101=(a101-a066);
+  a058=(a058*a080);
+  a101=(a101-a058);
+  a058=(a009/a050);
+  a101=(a101+a058);
+  a058=(a101/a050);
+  a052=(a052+a052);
+  a051=(a051*a012);
+  a056=(a056*a092);
+  a051=(a051-a056);
+  a059=(a059*a009);
+  a051=(a051+a059);
+  a098=(a054*a098);
+  a051=(a051+a098);
+  a083=(a064*a083);
+  a051=(a051-a083);
+  a051=(a051/a050);
+  a051=(a051/a050);
+  a053=(a053/a050);
+  a073=(a064*a073);
+  a083=(a063*a071);
+  a073=(a073+a083);
+  a072=(a054*a072);
+  a073=(a073+a072);
+  a072=(a048*a080);
+  a073=(a073+a072);
+  a053=(a053*a073);
+  a051=(a051+a053);
+  a099=(a099*a101);
+  a051=(a051+a099);
+  a076=(a064*a076);
+  a065=(a065*a071);
+  a076=(a076-a065);
+  a088=(a054*a088);
+  a076=(a076-a088);
+  a055=(a055*a080);
+  a076=(a076+a055);
+  a092=(a092/a050);
+  a076=(a076-a092);
+  a075=(a075*a076);
+  a051=(a051+a075);
+  a054=(a054*a084);
+  a064=(a064*a010);
+  a054=(a054+a064);
+  a039=(a039*a071);
+  a054=(a054-a039);
+  a057=(a057*a080);
+  a054=(a054-a057);
+  a012=(a012/a050);
+  a054=(a054+a012);
+  a085=(a085*a054);
+  a051=(a051+a085);
+  a085=(a050+a050);
+  a051=(a051/a085);
+  a052=(a052*a051);
+  a058=(a058-a052);
+  a052=(a042*a058);
+  a069=(a069+a052);
+  a052=(a069/a041);
+  a081=(a081+a052);
+  a052=(a038+a038);
+  a063=(a063/a041);
+  a063=(a063*a070);
+  a048=(a048/a041);
+  a048=(a048*a033);
+  a063=(a063+a048);
+  a048=(a047/a041);
+  a048=(a048*a069);
+  a063=(a063+a048);
+  a048=(a049/a041);
+  a073=(a073/a050);
+  a069=(a049+a049);
+  a069=(a069*a051);
+  a073=(a073-a069);
+  a048=(a048*a073);
+  a063=(a063+a048);
+  a062=(a062*a068);
+  a043=(a043*a023);
+  a062=(a062-a043);
+  a038=(a038*a037);
+  a062=(a062+a038);
+  a058=(a047*a058);
+  a062=(a062+a058);
+  a042=(a042+a042);
+  a076=(a076/a050);
   a040=(a040+a040);
-  a062=(a062/a040);
-  a051=(a051*a062);
-  a080=(a080-a051);
-  a051=(a017*a080);
-  a027=(a027-a051);
-  a027=(a028*a027);
-  a095=(a095-a027);
-  a089=(a089+a095);
-  a014=(a014*a076);
-  a015=(a015*a076);
-  a014=(a014+a015);
-  a015=(a007*a080);
-  a014=(a014+a015);
-  a080=(a012*a080);
-  a014=(a014+a080);
-  a014=(a003*a014);
-  a089=(a089-a014);
-  a014=arg[1][2];
-  a089=(a089*a014);
-  a014=(a001*a078);
-  a080=(a020*a014);
-  a093=(a093*a080);
-  a011=(a028*a011);
-  a094=(a094*a011);
-  a093=(a093+a094);
-  a094=(a022*a076);
-  a011=(a001*a094);
-  a034=(a034*a011);
-  a093=(a093+a034);
-  a013=(a013+a013);
-  a034=(a028*a090);
-  a034=(a017*a034);
-  a003=(a003*a090);
-  a011=(a007*a003);
-  a003=(a012*a003);
-  a011=(a011+a003);
-  a034=(a034-a011);
-  a004=(a004*a076);
-  a007=(a007*a004);
-  a034=(a034+a007);
-  a017=(a017*a094);
-  a034=(a034-a017);
-  a012=(a012*a004);
-  a034=(a034+a012);
-  a013=(a013*a034);
-  a093=(a093+a013);
-  a013=arg[1][5];
-  a093=(a093*a013);
-  a089=(a089+a093);
-  a093=(a021*a078);
-  a023=(a023*a093);
-  a045=(a045*a078);
-  a023=(a023-a045);
-  a044=(a044*a078);
-  a023=(a023-a044);
-  a022=(a022*a090);
-  a022=(a024*a022);
-  a023=(a023+a022);
-  a028=(a028*a076);
-  a024=(a024*a028);
-  a023=(a023+a024);
-  a025=(a025*a014);
-  a031=(a031*a078);
-  a029=(a029*a031);
-  a025=(a025+a029);
-  a021=(a021*a025);
-  a046=(a046*a036);
-  a086=(a086+a046);
-  a033=(a033*a086);
-  a099=(a099*a078);
-  a033=(a033+a099);
-  a020=(a020*a033);
-  a021=(a021-a020);
-  a021=(a021+a095);
-  a019=(a019*a021);
-  a023=(a023+a019);
-  a023=(a001*a023);
-  a006=(a006*a078);
-  a096=(a096*a090);
+  a040=(a040*a051);
+  a076=(a076-a040);
+  a042=(a042*a076);
+  a062=(a062-a042);
+  a073=(a073/a041);
+  a062=(a062+a073);
+  a049=(a049*a062);
+  a063=(a063+a049);
+  a041=(a041+a041);
+  a063=(a063/a041);
+  a052=(a052*a063);
+  a081=(a081-a052);
+  a052=(a022*a081);
+  a028=(a028-a052);
+  a028=(a029*a028);
+  a096=(a096-a028);
+  a090=(a090+a096);
+  a020=(a020*a077);
+  a021=(a021*a077);
+  a020=(a020+a021);
+  a021=(a011*a081);
+  a020=(a020+a021);
+  a081=(a018*a081);
+  a020=(a020+a081);
+  a020=(a000*a020);
+  a090=(a090-a020);
+  a090=(a090*a013);
+  a013=(a003*a079);
+  a020=(a005*a013);
+  a094=(a094*a020);
+  a017=(a029*a017);
+  a095=(a095*a017);
+  a094=(a094+a095);
+  a095=(a007*a077);
+  a017=(a003*a095);
+  a035=(a035*a017);
+  a094=(a094+a035);
+  a019=(a019+a019);
+  a035=(a029*a091);
+  a035=(a022*a035);
+  a000=(a000*a091);
+  a017=(a011*a000);
+  a000=(a018*a000);
+  a017=(a017+a000);
+  a035=(a035-a017);
+  a001=(a001*a077);
+  a011=(a011*a001);
+  a035=(a035+a011);
+  a022=(a022*a095);
+  a035=(a035-a022);
+  a018=(a018*a001);
+  a035=(a035+a018);
+  a019=(a019*a035);
+  a094=(a094+a019);
+  a019=arg[1][5];
+  a094=(a094*a019);
+  a090=(a090+a094);
+  a094=(a006*a079);
+  a024=(a024*a094);
+  a046=(a046*a079);
+  a024=(a024-a046);
+  a045=(a045*a079);
+  a024=(a024-a045);
+  a007=(a007*a091);
+  a007=(a025*a007);
+  a024=(a024+a007);
+  a029=(a029*a077);
+  a025=(a025*a029);
+  a024=(a024+a025);
+  a026=(a026*a013);
+  a032=(a032*a079);
+  a030=(a030*a032);
+  a026=(a026+a030);
+  a006=(a006*a026);
+  a047=(a047*a037);
+  a087=(a087+a047);
+  a034=(a034*a087);
+  a100=(a100*a079);
+  a034=(a034+a100);
+  a005=(a005*a034);
+  a006=(a006-a005);
   a006=(a006+a096);
-  a035=(a035*a094);
-  a006=(a006+a035);
-  a001=(a001+a001);
-  a026=(a026*a078);
-  a092=(a092*a090);
-  a026=(a026+a092);
-  a030=(a030*a094);
-  a026=(a026-a030);
-  a001=(a001*a026);
-  a006=(a006+a001);
-  a000=(a000*a006);
-  a023=(a023-a000);
-  a023=(a023*a002);
-  a089=(a089+a023);
-  if (res[0]!=0) res[0][1]=a089;
-  a089=arg[1][4];
-  if (res[0]!=0) res[0][2]=a089;
-  if (res[0]!=0) res[0][3]=a089;
-  if (res[0]!=0) res[0][4]=a089;
+  a002=(a002*a006);
+  a024=(a024+a002);
+  a024=(a003*a024);
+  a014=(a014*a079);
+  a097=(a097*a091);
+  a014=(a014+a097);
+  a036=(a036*a095);
+  a014=(a014+a036);
+  a003=(a003+a003);
+  a027=(a027*a079);
+  a093=(a093*a091);
+  a027=(a027+a093);
+  a031=(a031*a095);
+  a027=(a027-a031);
+  a003=(a003*a027);
+  a014=(a014+a003);
+  a004=(a004*a014);
+  a024=(a024-a004);
+  a024=(a024*a016);
+  a090=(a090+a024);
+  if (res[0]!=0) res[0][5]=a090;
+  a090=arg[1][4];
+  if (res[0]!=0) res[0][6]=a090;
+  if (res[0]!=0) res[0][7]=a090;
+  if (res[0]!=0) res[0][8]=a090;
   return 0;
 }
 
@@ -7958,7 +8172,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_rates_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_times:(p[12])->(ts_tmax[2]) */
+/* dsac_e_stance_slip_pos_times:(p[13])->(ts_tmax[2]) */
 static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8058,7 +8272,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_times_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_contact:(x[7],p[12])->(nt[2]) */
+/* dsac_e_stance_slip_pos_contact:(x[7],p[13])->(nt[2]) */
 static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8441,7 +8655,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_contact_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_enabled:(x[7],p[12])->(enabled[5]) */
+/* dsac_e_stance_slip_pos_enabled:(x[7],p[13])->(enabled[9]) */
 static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8450,9 +8664,16 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42;
-  a00=CLIMB_R(1.);
+  a00=-CLIMB_R(5.0000000000000000e-01);
+  a01=arg[1][12];
+  a00=(a00+a01);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  a00=CLIMB_R(1.);
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a00;
   a01=arg[1][0];
   a02=arg[1][1];
   a03=(a01+a02);
@@ -8735,7 +8956,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(-a37);
   a20=(-a20);
   a24=casadi_fmin(a37,a20);
-  if (res[0]!=0) res[0][2]=a24;
+  if (res[0]!=0) res[0][6]=a24;
   a27=(a27/a12);
   a09=(a09*a27);
   a09=(a09-a40);
@@ -8746,12 +8967,12 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(-a25);
   a06=(a06-a09);
   a25=casadi_fmin(a25,a06);
-  if (res[0]!=0) res[0][3]=a25;
+  if (res[0]!=0) res[0][7]=a25;
   a25=(-a25);
   a20=casadi_fmin(a20,a37);
   a20=(-a20);
   a25=casadi_fmin(a25,a20);
-  if (res[0]!=0) res[0][4]=a25;
+  if (res[0]!=0) res[0][8]=a25;
   return 0;
 }
 
@@ -8842,7 +9063,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_enabled_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_pre:(p[12])->(c[24]) */
+/* dsac_e_stance_slip_neg_pre:(p[13])->(c[24]) */
 static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -9037,7 +9258,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_pre_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_f:(x[8],pc[36])->(xdot[8]) */
+/* dsac_e_stance_slip_neg_f:(x[8],pc[37])->(xdot[8]) */
 static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -9052,11 +9273,11 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][12];
+  a01=arg[1][13];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][13];
+  a05=arg[1][14];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -9069,18 +9290,18 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][14];
+  a11=arg[1][15];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][15];
-  a13=arg[1][16];
+  a12=arg[1][16];
+  a13=arg[1][17];
   a14=casadi_sq(a04);
   a13=(a13+a14);
   a13=CLIMB_F(sqrt)(a13);
   a14=(a12/a13);
   a15=(a04*a14);
-  a16=arg[1][18];
-  a17=arg[1][19];
+  a16=arg[1][19];
+  a17=arg[1][20];
   a17=(a17*a09);
   a16=(a16+a17);
   a17=(a04/a13);
@@ -9096,7 +9317,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a21=(a21-a22);
   a22=casadi_sq(a21);
   a20=(a20+a22);
-  a22=arg[1][20];
+  a22=arg[1][21];
   a20=(a20+a22);
   a22=(a14*a17);
   a23=casadi_sq(a22);
@@ -9197,24 +9418,24 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11*a19);
   a35=(a11*a02);
   a34=(a34-a35);
-  a35=arg[1][21];
+  a35=arg[1][22];
   a35=(a35*a08);
   a36=(a35*a10);
   a34=(a34+a36);
-  a36=arg[1][22];
+  a36=arg[1][23];
   a37=(a36*a25);
   a07=CLIMB_F(cos)(a07);
   a38=casadi_sq(a07);
   a37=(a37*a38);
   a34=(a34+a37);
-  a37=arg[1][23];
+  a37=arg[1][24];
   a37=(a37*a00);
   a37=(a37*a25);
   a37=(a37*a07);
   a34=(a34+a37);
   a04=(a04*a34);
   a24=(a24/a27);
-  a37=arg[1][24];
+  a37=arg[1][25];
   a01=(a01*a03);
   a37=(a37+a01);
   a33=(a33*a10);
@@ -9226,7 +9447,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a36=(a36*a38);
   a36=(a36*a10);
   a37=(a37-a36);
-  a36=arg[1][25];
+  a36=arg[1][26];
   a36=(a36*a00);
   a36=(a36*a07);
   a36=(a36*a10);
@@ -9234,29 +9455,29 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a24=(a24*a37);
   a04=(a04+a24);
   a16=(a16/a27);
-  a24=arg[1][26];
+  a24=arg[1][27];
   a24=(a24*a02);
-  a36=arg[1][27];
+  a36=arg[1][28];
   a36=(a36*a08);
   a24=(a24-a36);
-  a35=arg[1][28];
+  a35=arg[1][29];
   a35=(a35*a25);
   a24=(a24-a35);
-  a11=arg[1][29];
+  a11=arg[1][30];
   a11=(a11*a02);
   a24=(a24+a11);
-  a11=arg[1][30];
+  a11=arg[1][31];
   a11=(a11*a08);
   a24=(a24-a11);
-  a02=arg[1][31];
+  a02=arg[1][32];
   a02=(a02*a08);
   a02=(a02*a09);
   a24=(a24+a02);
-  a02=arg[1][32];
+  a02=arg[1][33];
   a02=(a02*a06);
   a02=(a02*a38);
   a24=(a24+a02);
-  a02=arg[1][33];
+  a02=arg[1][34];
   a02=(a02*a00);
   a02=(a02*a06);
   a02=(a02*a07);
@@ -9298,12 +9519,12 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a13;
   a13=arg[1][9];
   if (res[0]!=0) res[0][6]=a13;
-  a13=arg[1][34];
+  a13=arg[1][35];
   a14=(a13*a04);
   a14=(a14*a09);
   a09=arg[1][6];
   a09=(a09*a04);
-  a22=arg[1][17];
+  a22=arg[1][18];
   a22=(a22*a04);
   a09=(a09+a22);
   a09=(a09+a36);
@@ -9319,7 +9540,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a13=(a13*a19);
   a13=(a13*a06);
   a14=(a14-a13);
-  a13=arg[1][35];
+  a13=arg[1][36];
   a13=(a13*a07);
   a14=(a14*a13);
   if (res[0]!=0) res[0][7]=a14;
@@ -9413,7 +9634,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_f_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_jac:(x[7],p[12])->(df_dx[7x7]) */
+/* dsac_e_stance_slip_neg_jac:(x[7],p[13])->(df_dx[7x7]) */
 static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -10559,7 +10780,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_mass:(x[7],p[12])->(M[3x3]) */
+/* dsac_e_stance_slip_neg_mass:(x[7],p[13])->(M[3x3]) */
 static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -10718,7 +10939,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_mass_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_guards:(x[7],p[12])->(g[5]) */
+/* dsac_e_stance_slip_neg_guards:(x[7],p[13])->(g[9]) */
 static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -10727,292 +10948,308 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42;
-  a00=arg[0][6];
-  a01=CLIMB_F(sin)(a00);
-  if (res[0]!=0) res[0][0]=a01;
-  a02=arg[1][0];
-  a03=arg[1][1];
-  a04=(a02+a03);
-  a05=CLIMB_R(1.);
-  a06=casadi_sq(a04);
-  a06=(a05+a06);
-  a07=arg[1][3];
-  a08=(a07*a02);
-  a09=arg[0][2];
+  a00=arg[1][7];
+  a01=arg[0][0];
+  a02=(a00-a01);
+  a03=arg[1][4];
+  a04=arg[0][2];
+  a05=CLIMB_F(sin)(a04);
+  a06=arg[1][10];
+  a07=arg[0][6];
+  a08=CLIMB_F(sin)(a07);
+  a09=(a06*a08);
   a10=CLIMB_F(cos)(a09);
-  a11=(a08*a10);
-  a12=arg[1][4];
-  a13=(a12*a03);
-  a14=arg[1][10];
-  a15=(a14*a01);
-  a16=CLIMB_F(cos)(a15);
-  a17=(a10*a16);
+  a11=(a05*a10);
+  a04=CLIMB_F(cos)(a04);
   a09=CLIMB_F(sin)(a09);
-  a15=CLIMB_F(sin)(a15);
-  a18=(a09*a15);
-  a17=(a17-a18);
-  a18=(a13*a17);
-  a11=(a11-a18);
-  a18=arg[1][2];
-  a19=(a18*a03);
-  a20=(a19*a10);
-  a11=(a11+a20);
-  a20=casadi_sq(a11);
-  a06=(a06+a20);
-  a06=CLIMB_F(sqrt)(a06);
-  a20=(a04/a06);
-  a21=(a11/a06);
-  a22=(a20*a21);
-  a23=(a20/a06);
-  a24=casadi_sq(a23);
-  a25=casadi_sq(a20);
-  a05=(a05-a25);
-  a25=casadi_sq(a05);
-  a24=(a24+a25);
-  a25=arg[1][11];
-  a26=casadi_sq(a25);
-  a24=(a24+a26);
-  a26=casadi_sq(a22);
-  a24=(a24+a26);
-  a24=CLIMB_F(sqrt)(a24);
-  a22=(a22/a24);
-  a26=arg[1][8];
-  a27=(a07*a26);
-  a27=(a27*a02);
-  a27=(a27*a09);
-  a28=arg[1][6];
-  a29=(a14*a28);
-  a30=arg[1][9];
-  a31=casadi_sq(a30);
-  a29=(a29*a31);
-  a29=(a29*a01);
-  a27=(a27-a29);
-  a29=(a12*a26);
-  a29=(a29*a03);
-  a32=(a09*a16);
-  a33=(a10*a15);
-  a32=(a32+a33);
-  a29=(a29*a32);
-  a27=(a27-a29);
-  a29=(a26*a18);
-  a29=(a29*a03);
-  a29=(a29*a09);
-  a27=(a27+a29);
-  a29=casadi_sq(a12);
-  a33=(a14*a29);
-  a33=(a33*a03);
-  a33=(a33*a31);
-  a33=(a33*a01);
-  a27=(a27-a33);
-  a33=(a14*a12);
-  a34=(a33*a18);
+  a12=(a04*a09);
+  a11=(a11+a12);
+  a12=(a03*a11);
+  a13=(a02+a12);
+  a14=arg[1][2];
+  a15=(a14*a05);
+  a13=(a13-a15);
+  if (res[0]!=0) res[0][0]=a13;
+  a00=(a00+a01);
+  a12=(a00-a12);
+  a12=(a12+a15);
+  if (res[0]!=0) res[0][1]=a12;
+  a02=(a02-a15);
+  if (res[0]!=0) res[0][2]=a02;
+  a00=(a00+a15);
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a08;
+  a00=arg[1][0];
+  a15=arg[1][1];
+  a02=(a00+a15);
+  a12=CLIMB_R(1.);
+  a01=casadi_sq(a02);
+  a01=(a12+a01);
+  a13=arg[1][3];
+  a16=(a13*a00);
+  a17=(a16*a04);
+  a18=(a03*a15);
+  a19=(a04*a10);
+  a20=(a05*a09);
+  a19=(a19-a20);
+  a20=(a18*a19);
+  a17=(a17-a20);
+  a20=(a14*a15);
+  a21=(a20*a04);
+  a17=(a17+a21);
+  a21=casadi_sq(a17);
+  a01=(a01+a21);
+  a01=CLIMB_F(sqrt)(a01);
+  a21=(a02/a01);
+  a22=(a17/a01);
+  a23=(a21*a22);
+  a24=(a21/a01);
+  a25=casadi_sq(a24);
+  a26=casadi_sq(a21);
+  a12=(a12-a26);
+  a26=casadi_sq(a12);
+  a25=(a25+a26);
+  a26=arg[1][11];
+  a27=casadi_sq(a26);
+  a25=(a25+a27);
+  a27=casadi_sq(a23);
+  a25=(a25+a27);
+  a25=CLIMB_F(sqrt)(a25);
+  a23=(a23/a25);
+  a27=arg[1][8];
+  a28=(a13*a27);
+  a28=(a28*a00);
+  a28=(a28*a05);
+  a29=arg[1][6];
+  a30=(a06*a29);
+  a31=arg[1][9];
+  a32=casadi_sq(a31);
+  a30=(a30*a32);
+  a30=(a30*a08);
+  a28=(a28-a30);
+  a30=(a03*a27);
+  a30=(a30*a15);
+  a30=(a30*a11);
+  a28=(a28-a30);
+  a30=(a27*a14);
+  a30=(a30*a15);
+  a30=(a30*a05);
+  a28=(a28+a30);
+  a30=casadi_sq(a03);
+  a33=(a06*a30);
+  a33=(a33*a15);
+  a33=(a33*a32);
+  a33=(a33*a08);
+  a28=(a28-a33);
+  a33=(a06*a03);
+  a34=(a33*a14);
+  a34=(a34*a15);
+  a34=(a34*a32);
+  a34=(a34*a08);
+  a34=(a34*a10);
+  a28=(a28+a34);
+  a34=casadi_sq(a06);
   a34=(a34*a03);
-  a34=(a34*a31);
-  a34=(a34*a01);
-  a34=(a34*a16);
-  a27=(a27+a34);
-  a34=casadi_sq(a14);
-  a34=(a34*a12);
-  a35=(a34*a18);
-  a35=(a35*a03);
-  a35=(a35*a31);
+  a35=(a34*a14);
   a35=(a35*a15);
-  a00=CLIMB_F(cos)(a00);
-  a36=casadi_sq(a00);
+  a35=(a35*a32);
+  a35=(a35*a09);
+  a07=CLIMB_F(cos)(a07);
+  a36=casadi_sq(a07);
   a35=(a35*a36);
-  a27=(a27+a35);
+  a28=(a28+a35);
   a35=CLIMB_R(2.);
-  a35=(a35*a14);
-  a35=(a35*a12);
-  a37=(a35*a18);
-  a37=(a37*a03);
-  a37=(a37*a30);
+  a35=(a35*a06);
+  a35=(a35*a03);
+  a37=(a35*a14);
+  a37=(a37*a15);
+  a37=(a37*a31);
   a38=arg[0][5];
   a37=(a37*a38);
-  a37=(a37*a15);
-  a37=(a37*a00);
-  a27=(a27+a37);
-  a37=(a22*a27);
-  a05=(a05/a24);
-  a15=casadi_sq(a38);
-  a39=(a13*a15);
-  a40=(a39*a32);
-  a41=(a08*a15);
-  a42=(a41*a09);
+  a37=(a37*a09);
+  a37=(a37*a07);
+  a28=(a28+a37);
+  a37=(a23*a28);
+  a12=(a12/a25);
+  a09=casadi_sq(a38);
+  a39=(a18*a09);
+  a40=(a39*a11);
+  a41=(a16*a09);
+  a42=(a41*a05);
   a40=(a40-a42);
-  a15=(a19*a15);
-  a42=(a15*a09);
+  a09=(a20*a09);
+  a42=(a09*a05);
   a40=(a40-a42);
-  a33=(a33*a03);
-  a33=(a33*a31);
-  a33=(a33*a01);
-  a01=(a33*a17);
-  a40=(a40+a01);
-  a34=(a34*a03);
-  a34=(a34*a31);
-  a31=(a34*a32);
-  a31=(a31*a36);
-  a40=(a40+a31);
-  a35=(a35*a03);
-  a35=(a35*a30);
-  a35=(a35*a38);
-  a35=(a35*a32);
-  a35=(a35*a00);
-  a40=(a40+a35);
-  a35=(a05*a40);
-  a25=(a25/a24);
-  a31=(a26*a02);
-  a26=(a26*a03);
-  a31=(a31+a26);
-  a41=(a41*a10);
-  a31=(a31+a41);
-  a39=(a39*a17);
-  a31=(a31-a39);
-  a15=(a15*a10);
-  a31=(a31+a15);
+  a33=(a33*a15);
   a33=(a33*a32);
-  a31=(a31+a33);
+  a33=(a33*a08);
+  a08=(a33*a19);
+  a40=(a40+a08);
+  a34=(a34*a15);
+  a34=(a34*a32);
+  a32=(a34*a11);
+  a32=(a32*a36);
+  a40=(a40+a32);
+  a35=(a35*a15);
+  a35=(a35*a31);
+  a35=(a35*a38);
+  a35=(a35*a11);
+  a35=(a35*a07);
+  a40=(a40+a35);
+  a35=(a12*a40);
+  a26=(a26/a25);
+  a32=(a27*a00);
+  a27=(a27*a15);
+  a32=(a32+a27);
+  a41=(a41*a04);
+  a32=(a32+a41);
+  a39=(a39*a19);
+  a32=(a32-a39);
+  a09=(a09*a04);
+  a32=(a32+a09);
+  a33=(a33*a11);
+  a32=(a32+a33);
   a34=(a34*a36);
-  a34=(a34*a17);
-  a31=(a31-a34);
+  a34=(a34*a19);
+  a32=(a32-a34);
   a34=-CLIMB_R(2.);
-  a14=(a34*a14);
-  a14=(a14*a12);
-  a14=(a14*a03);
-  a14=(a14*a30);
-  a14=(a14*a38);
-  a14=(a14*a00);
-  a14=(a14*a17);
-  a31=(a31+a14);
-  a14=(a25*a31);
-  a35=(a35+a14);
+  a06=(a34*a06);
+  a06=(a06*a03);
+  a06=(a06*a15);
+  a06=(a06*a31);
+  a06=(a06*a38);
+  a06=(a06*a07);
+  a06=(a06*a19);
+  a32=(a32+a06);
+  a06=(a26*a32);
+  a35=(a35+a06);
   a37=(a37-a35);
-  a35=(a11*a20);
-  a14=arg[1][5];
-  a14=(a14+a28);
-  a07=casadi_sq(a07);
-  a07=(a07*a02);
-  a14=(a14+a07);
-  a29=(a29*a03);
-  a14=(a14+a29);
-  a29=casadi_sq(a18);
-  a29=(a29*a03);
-  a14=(a14+a29);
-  a34=(a34*a12);
-  a34=(a34*a18);
+  a35=(a17*a21);
+  a06=arg[1][5];
+  a06=(a06+a29);
+  a13=casadi_sq(a13);
+  a13=(a13*a00);
+  a06=(a06+a13);
+  a30=(a30*a15);
+  a06=(a06+a30);
+  a30=casadi_sq(a14);
+  a30=(a30*a15);
+  a06=(a06+a30);
   a34=(a34*a03);
-  a34=(a34*a16);
-  a14=(a14+a34);
-  a34=(a14*a21);
+  a34=(a34*a14);
+  a34=(a34*a15);
+  a34=(a34*a10);
+  a06=(a06+a34);
+  a34=(a06*a22);
   a35=(a35+a34);
-  a34=(a35/a06);
-  a23=(a23/a24);
-  a16=(a34*a23);
-  a03=(a35*a20);
-  a11=(a11-a03);
-  a03=(a11*a05);
-  a16=(a16+a03);
-  a08=(a08*a09);
-  a13=(a13*a32);
-  a08=(a08-a13);
-  a19=(a19*a09);
-  a08=(a08+a19);
-  a19=(a08*a25);
-  a16=(a16+a19);
-  a35=(a35*a21);
-  a14=(a14-a35);
-  a35=(a14*a22);
-  a16=(a16-a35);
-  a35=(a16*a05);
-  a11=(a11-a35);
-  a35=(a16*a23);
+  a34=(a35/a01);
+  a24=(a24/a25);
+  a10=(a34*a24);
+  a15=(a35*a21);
+  a17=(a17-a15);
+  a15=(a17*a12);
+  a10=(a10+a15);
+  a16=(a16*a05);
+  a18=(a18*a11);
+  a16=(a16-a18);
+  a20=(a20*a05);
+  a16=(a16+a20);
+  a20=(a16*a26);
+  a10=(a10+a20);
+  a35=(a35*a22);
+  a06=(a06-a35);
+  a35=(a06*a23);
+  a10=(a10-a35);
+  a35=(a10*a12);
+  a17=(a17-a35);
+  a35=(a10*a24);
   a35=(a35-a34);
-  a34=(a08*a21);
-  a06=(a34/a06);
-  a19=(a06*a23);
-  a20=(a34*a20);
-  a09=(a20*a05);
-  a19=(a19-a09);
-  a09=(a04*a25);
-  a19=(a19+a09);
-  a34=(a34*a21);
-  a34=(a08-a34);
-  a21=(a34*a22);
-  a19=(a19-a21);
-  a23=(a19*a23);
-  a23=(a23-a06);
-  a06=casadi_sq(a23);
-  a05=(a19*a05);
+  a34=(a16*a22);
+  a01=(a34/a01);
+  a20=(a01*a24);
+  a21=(a34*a21);
+  a05=(a21*a12);
+  a20=(a20-a05);
+  a05=(a02*a26);
   a20=(a20+a05);
-  a05=casadi_sq(a20);
-  a06=(a06+a05);
-  a05=(a19*a25);
-  a04=(a04-a05);
-  a05=casadi_sq(a04);
-  a06=(a06+a05);
-  a05=(a19*a22);
-  a34=(a34+a05);
-  a05=casadi_sq(a34);
-  a06=(a06+a05);
-  a06=CLIMB_F(sqrt)(a06);
-  a23=(a23/a06);
-  a05=(a35*a23);
-  a20=(a20/a06);
-  a21=(a11*a20);
-  a05=(a05-a21);
-  a25=(a16*a25);
-  a08=(a08-a25);
-  a04=(a04/a06);
-  a25=(a08*a04);
-  a05=(a05+a25);
-  a22=(a16*a22);
-  a14=(a14+a22);
-  a34=(a34/a06);
-  a22=(a14*a34);
-  a05=(a05+a22);
-  a22=(a05*a20);
-  a11=(a11+a22);
-  a23=(a05*a23);
-  a35=(a35-a23);
+  a34=(a34*a22);
+  a34=(a16-a34);
+  a22=(a34*a23);
+  a20=(a20-a22);
+  a24=(a20*a24);
+  a24=(a24-a01);
+  a01=casadi_sq(a24);
+  a12=(a20*a12);
+  a21=(a21+a12);
+  a12=casadi_sq(a21);
+  a01=(a01+a12);
+  a12=(a20*a26);
+  a02=(a02-a12);
+  a12=casadi_sq(a02);
+  a01=(a01+a12);
+  a12=(a20*a23);
+  a34=(a34+a12);
+  a12=casadi_sq(a34);
+  a01=(a01+a12);
+  a01=CLIMB_F(sqrt)(a01);
+  a24=(a24/a01);
+  a12=(a35*a24);
+  a21=(a21/a01);
+  a22=(a17*a21);
+  a12=(a12-a22);
+  a26=(a10*a26);
+  a16=(a16-a26);
+  a02=(a02/a01);
+  a26=(a16*a02);
+  a12=(a12+a26);
+  a23=(a10*a23);
+  a06=(a06+a23);
+  a34=(a34/a01);
+  a23=(a06*a34);
+  a12=(a12+a23);
+  a23=(a12*a21);
+  a17=(a17+a23);
+  a24=(a12*a24);
+  a35=(a35-a24);
   a35=casadi_sq(a35);
-  a23=casadi_sq(a11);
-  a35=(a35+a23);
-  a23=(a05*a04);
-  a08=(a08-a23);
-  a23=casadi_sq(a08);
-  a35=(a35+a23);
-  a23=(a05*a34);
-  a14=(a14-a23);
-  a23=casadi_sq(a14);
-  a35=(a35+a23);
+  a24=casadi_sq(a17);
+  a35=(a35+a24);
+  a24=(a12*a02);
+  a16=(a16-a24);
+  a24=casadi_sq(a16);
+  a35=(a35+a24);
+  a24=(a12*a34);
+  a06=(a06-a24);
+  a24=casadi_sq(a06);
+  a35=(a35+a24);
   a35=CLIMB_F(sqrt)(a35);
-  a11=(a11/a35);
-  a11=(a11*a40);
-  a08=(a08/a35);
-  a08=(a08*a31);
-  a11=(a11+a08);
-  a14=(a14/a35);
-  a14=(a14*a27);
-  a11=(a11+a14);
-  a11=(a11/a35);
-  a16=(a16*a11);
-  a37=(a37+a16);
-  a20=(a20*a40);
-  a04=(a04*a31);
-  a20=(a20-a04);
-  a34=(a34*a27);
-  a20=(a20-a34);
-  a05=(a05*a11);
-  a20=(a20+a05);
-  a20=(a20/a06);
-  a19=(a19*a20);
-  a37=(a37-a19);
-  a37=(a37/a24);
-  if (res[0]!=0) res[0][1]=a37;
+  a17=(a17/a35);
+  a17=(a17*a40);
+  a16=(a16/a35);
+  a16=(a16*a32);
+  a17=(a17+a16);
+  a06=(a06/a35);
+  a06=(a06*a28);
+  a17=(a17+a06);
+  a17=(a17/a35);
+  a10=(a10*a17);
+  a37=(a37+a10);
+  a21=(a21*a40);
+  a02=(a02*a32);
+  a21=(a21-a02);
+  a34=(a34*a28);
+  a21=(a21-a34);
+  a12=(a12*a17);
+  a21=(a21+a12);
+  a21=(a21/a01);
+  a20=(a20*a21);
+  a37=(a37-a20);
+  a37=(a37/a25);
+  if (res[0]!=0) res[0][5]=a37;
   a37=arg[0][4];
-  if (res[0]!=0) res[0][2]=a37;
-  if (res[0]!=0) res[0][3]=a37;
-  if (res[0]!=0) res[0][4]=a37;
+  if (res[0]!=0) res[0][6]=a37;
+  if (res[0]!=0) res[0][7]=a37;
+  if (res[0]!=0) res[0][8]=a37;
   return 0;
 }
 
@@ -11103,7 +11340,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_guards_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_fg:(x[8],pc[36])->(xdot[8],g[5]) */
+/* dsac_e_stance_slip_neg_fg:(x[8],pc[37])->(xdot[8],g[9]) */
 static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -11118,11 +11355,11 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a01=arg[0][5];
   if (res[0]!=0) res[0][2]=a01;
-  a02=arg[1][12];
+  a02=arg[1][13];
   a03=arg[0][2];
   a04=CLIMB_F(cos)(a03);
   a05=(a02*a04);
-  a06=arg[1][13];
+  a06=arg[1][14];
   a07=arg[1][10];
   a08=arg[0][6];
   a09=CLIMB_F(sin)(a08);
@@ -11135,18 +11372,18 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11-a12);
   a12=(a06*a11);
   a05=(a05-a12);
-  a12=arg[1][14];
+  a12=arg[1][15];
   a13=(a12*a04);
   a05=(a05+a13);
-  a13=arg[1][15];
-  a14=arg[1][16];
+  a13=arg[1][16];
+  a14=arg[1][17];
   a15=casadi_sq(a05);
   a14=(a14+a15);
   a14=CLIMB_F(sqrt)(a14);
   a15=(a13/a14);
   a16=(a05*a15);
-  a17=arg[1][18];
-  a18=arg[1][19];
+  a17=arg[1][19];
+  a18=arg[1][20];
   a18=(a18*a10);
   a17=(a17+a18);
   a18=(a05/a14);
@@ -11162,7 +11399,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a22=(a22-a23);
   a23=casadi_sq(a22);
   a21=(a21+a23);
-  a23=arg[1][20];
+  a23=arg[1][21];
   a21=(a21+a23);
   a23=(a15*a18);
   a24=casadi_sq(a23);
@@ -11263,24 +11500,24 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12*a20);
   a36=(a12*a03);
   a35=(a35-a36);
-  a36=arg[1][21];
+  a36=arg[1][22];
   a36=(a36*a09);
   a37=(a36*a11);
   a35=(a35+a37);
-  a37=arg[1][22];
+  a37=arg[1][23];
   a38=(a37*a26);
   a08=CLIMB_F(cos)(a08);
   a39=casadi_sq(a08);
   a38=(a38*a39);
   a35=(a35+a38);
-  a38=arg[1][23];
+  a38=arg[1][24];
   a38=(a38*a01);
   a38=(a38*a26);
   a38=(a38*a08);
   a35=(a35+a38);
   a05=(a05*a35);
   a25=(a25/a28);
-  a38=arg[1][24];
+  a38=arg[1][25];
   a02=(a02*a04);
   a38=(a38+a02);
   a34=(a34*a11);
@@ -11292,7 +11529,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37*a39);
   a37=(a37*a11);
   a38=(a38-a37);
-  a37=arg[1][25];
+  a37=arg[1][26];
   a37=(a37*a01);
   a37=(a37*a08);
   a37=(a37*a11);
@@ -11300,33 +11537,33 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(a25*a38);
   a05=(a05+a25);
   a17=(a17/a28);
-  a25=arg[1][26];
+  a25=arg[1][27];
   a25=(a25*a03);
-  a37=arg[1][27];
+  a37=arg[1][28];
   a37=(a37*a09);
   a25=(a25-a37);
-  a36=arg[1][28];
+  a36=arg[1][29];
   a36=(a36*a26);
   a25=(a25-a36);
-  a12=arg[1][29];
+  a12=arg[1][30];
   a12=(a12*a03);
   a25=(a25+a12);
-  a12=arg[1][30];
+  a12=arg[1][31];
   a12=(a12*a09);
   a25=(a25-a12);
-  a03=arg[1][31];
-  a03=(a03*a09);
-  a03=(a03*a10);
-  a25=(a25+a03);
-  a03=arg[1][32];
-  a03=(a03*a07);
-  a03=(a03*a39);
-  a25=(a25+a03);
-  a03=arg[1][33];
-  a03=(a03*a01);
-  a03=(a03*a07);
-  a03=(a03*a08);
-  a25=(a25+a03);
+  a04=arg[1][32];
+  a04=(a04*a09);
+  a04=(a04*a10);
+  a25=(a25+a04);
+  a04=arg[1][33];
+  a04=(a04*a07);
+  a04=(a04*a39);
+  a25=(a25+a04);
+  a04=arg[1][34];
+  a04=(a04*a01);
+  a04=(a04*a07);
+  a04=(a04*a08);
+  a25=(a25+a04);
   a17=(a17*a25);
   a05=(a05+a17);
   a05=(a05/a28);
@@ -11364,12 +11601,12 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a14;
   a14=arg[1][9];
   if (res[0]!=0) res[0][6]=a14;
-  a14=arg[1][34];
+  a14=arg[1][35];
   a15=(a14*a05);
   a15=(a15*a10);
   a10=arg[1][6];
   a10=(a10*a05);
-  a21=arg[1][17];
+  a21=arg[1][18];
   a21=(a21*a05);
   a10=(a10+a21);
   a10=(a10+a37);
@@ -11385,15 +11622,33 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14*a20);
   a14=(a14*a07);
   a15=(a15-a14);
-  a14=arg[1][35];
+  a14=arg[1][36];
   a14=(a14*a08);
   a15=(a15*a14);
   if (res[0]!=0) res[0][7]=a15;
-  if (res[1]!=0) res[1][0]=a09;
-  if (res[1]!=0) res[1][1]=a23;
-  if (res[1]!=0) res[1][2]=a00;
-  if (res[1]!=0) res[1][3]=a00;
-  if (res[1]!=0) res[1][4]=a00;
+  a15=arg[1][7];
+  a14=arg[0][0];
+  a08=(a15-a14);
+  a07=arg[1][4];
+  a07=(a07*a26);
+  a26=(a08+a07);
+  a20=arg[1][2];
+  a20=(a20*a03);
+  a26=(a26-a20);
+  if (res[1]!=0) res[1][0]=a26;
+  a15=(a15+a14);
+  a07=(a15-a07);
+  a07=(a07+a20);
+  if (res[1]!=0) res[1][1]=a07;
+  a08=(a08-a20);
+  if (res[1]!=0) res[1][2]=a08;
+  a15=(a15+a20);
+  if (res[1]!=0) res[1][3]=a15;
+  if (res[1]!=0) res[1][4]=a09;
+  if (res[1]!=0) res[1][5]=a23;
+  if (res[1]!=0) res[1][6]=a00;
+  if (res[1]!=0) res[1][7]=a00;
+  if (res[1]!=0) res[1][8]=a00;
   return 0;
 }
 
@@ -11486,7 +11741,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_fg_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_rates:(x[7],xdot[7],p[12])->(dg_dt[5]) */
+/* dsac_e_stance_slip_neg_rates:(x[7],xdot[7],p[13])->(dg_dt[9]) */
 static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -11499,683 +11754,705 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
   casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
   casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
-  casadi_real a096, a097, a098, a099, a100;
-  a000=arg[0][6];
+  casadi_real a096, a097, a098, a099, a100, a101;
+  a000=arg[0][2];
   a001=CLIMB_F(cos)(a000);
-  a002=arg[1][6];
-  a003=(a001*a002);
-  if (res[0]!=0) res[0][0]=a003;
-  a003=arg[0][2];
-  a004=CLIMB_F(cos)(a003);
-  a005=arg[2][2];
-  a006=arg[2][1];
-  a007=(a005*a006);
-  a008=arg[2][8];
-  a009=arg[2][0];
-  a010=(a008*a009);
-  a011=(a008*a006);
-  a010=(a010+a011);
-  a011=arg[2][3];
-  a012=(a011*a009);
-  a013=arg[0][5];
-  a014=casadi_sq(a013);
-  a015=(a012*a014);
-  a016=(a015*a004);
-  a010=(a010+a016);
-  a016=arg[2][4];
-  a017=(a016*a006);
-  a018=(a017*a014);
-  a019=arg[2][10];
+  a002=arg[2][10];
+  a003=arg[0][6];
+  a004=CLIMB_F(sin)(a003);
+  a005=(a002*a004);
+  a006=CLIMB_F(cos)(a005);
+  a007=(a001*a006);
   a000=CLIMB_F(sin)(a000);
-  a020=(a019*a000);
-  a021=CLIMB_F(cos)(a020);
-  a022=(a004*a021);
-  a003=CLIMB_F(sin)(a003);
-  a020=CLIMB_F(sin)(a020);
-  a023=(a003*a020);
-  a022=(a022-a023);
-  a023=(a018*a022);
-  a010=(a010-a023);
-  a014=(a007*a014);
-  a023=(a014*a004);
-  a010=(a010+a023);
-  a023=(a019*a016);
-  a024=(a023*a006);
-  a025=arg[2][9];
-  a026=casadi_sq(a025);
-  a024=(a024*a026);
-  a027=(a024*a000);
-  a028=(a003*a021);
-  a029=(a004*a020);
-  a028=(a028+a029);
-  a029=(a027*a028);
-  a010=(a010+a029);
-  a029=casadi_sq(a019);
-  a029=(a029*a016);
-  a030=(a029*a006);
-  a030=(a030*a026);
-  a031=casadi_sq(a001);
-  a032=(a030*a031);
-  a033=(a032*a022);
-  a010=(a010-a033);
-  a033=-CLIMB_R(2.);
-  a034=(a033*a019);
-  a034=(a034*a016);
-  a034=(a034*a006);
-  a034=(a034*a025);
-  a035=(a034*a013);
-  a036=(a035*a001);
-  a037=(a036*a022);
-  a010=(a010+a037);
-  a037=(a012*a004);
-  a038=(a017*a022);
-  a037=(a037-a038);
-  a038=(a007*a004);
-  a037=(a037+a038);
-  a038=(a009+a006);
-  a039=CLIMB_R(1.);
-  a040=casadi_sq(a038);
-  a040=(a039+a040);
-  a041=casadi_sq(a037);
-  a040=(a040+a041);
-  a040=CLIMB_F(sqrt)(a040);
-  a041=(a038/a040);
-  a042=(a037*a041);
-  a043=arg[2][5];
-  a044=arg[2][6];
-  a043=(a043+a044);
-  a045=casadi_sq(a011);
-  a045=(a045*a009);
-  a043=(a043+a045);
-  a045=casadi_sq(a016);
-  a046=(a045*a006);
-  a043=(a043+a046);
-  a046=casadi_sq(a005);
-  a046=(a046*a006);
-  a043=(a043+a046);
-  a033=(a033*a016);
-  a033=(a033*a005);
-  a033=(a033*a006);
-  a046=(a033*a021);
-  a043=(a043+a046);
-  a046=(a037/a040);
-  a047=(a043*a046);
-  a042=(a042+a047);
-  a047=(a042/a040);
-  a048=(a041/a040);
-  a049=casadi_sq(a048);
-  a050=casadi_sq(a041);
-  a039=(a039-a050);
-  a050=casadi_sq(a039);
-  a049=(a049+a050);
-  a050=arg[2][11];
-  a051=casadi_sq(a050);
-  a049=(a049+a051);
-  a051=(a041*a046);
-  a052=casadi_sq(a051);
-  a049=(a049+a052);
-  a049=CLIMB_F(sqrt)(a049);
-  a052=(a048/a049);
-  a053=(a047*a052);
-  a054=(a042*a041);
-  a054=(a037-a054);
-  a055=(a039/a049);
-  a056=(a054*a055);
-  a053=(a053+a056);
-  a056=(a012*a003);
-  a057=(a017*a028);
-  a056=(a056-a057);
-  a057=(a007*a003);
-  a056=(a056+a057);
-  a050=(a050/a049);
-  a057=(a056*a050);
-  a053=(a053+a057);
-  a057=(a042*a046);
-  a057=(a043-a057);
-  a058=(a051/a049);
-  a059=(a057*a058);
-  a053=(a053-a059);
-  a059=(a053/a049);
-  a060=(a053*a052);
-  a060=(a060-a047);
-  a061=(a056*a046);
-  a062=(a061/a040);
-  a063=(a062*a052);
-  a064=(a061*a041);
-  a065=(a064*a055);
-  a063=(a063-a065);
-  a065=(a038*a050);
-  a063=(a063+a065);
-  a065=(a061*a046);
-  a065=(a056-a065);
-  a066=(a065*a058);
-  a063=(a063-a066);
-  a066=(a063*a052);
-  a066=(a066-a062);
-  a067=casadi_sq(a066);
-  a068=(a063*a055);
-  a068=(a064+a068);
-  a069=casadi_sq(a068);
-  a067=(a067+a069);
-  a069=(a063*a050);
-  a069=(a038-a069);
-  a070=casadi_sq(a069);
-  a067=(a067+a070);
-  a070=(a063*a058);
-  a070=(a065+a070);
-  a071=casadi_sq(a070);
-  a067=(a067+a071);
-  a067=CLIMB_F(sqrt)(a067);
-  a071=(a066/a067);
-  a072=(a060*a071);
-  a073=(a053*a055);
-  a073=(a054-a073);
-  a074=(a068/a067);
-  a075=(a073*a074);
-  a072=(a072-a075);
-  a075=(a053*a050);
-  a075=(a056-a075);
-  a076=(a069/a067);
-  a077=(a075*a076);
-  a072=(a072+a077);
-  a077=(a053*a058);
-  a077=(a057+a077);
-  a078=(a070/a067);
-  a079=(a077*a078);
-  a072=(a072+a079);
-  a079=(a063/a049);
-  a080=(a079/a067);
-  a081=(a072*a080);
-  a059=(a059-a081);
-  a081=(a072*a071);
-  a081=(a060-a081);
-  a082=casadi_sq(a081);
-  a083=(a072*a074);
-  a083=(a073+a083);
-  a084=casadi_sq(a083);
-  a082=(a082+a084);
-  a084=(a072*a076);
-  a084=(a075-a084);
-  a085=casadi_sq(a084);
-  a082=(a082+a085);
-  a085=(a072*a078);
-  a085=(a077-a085);
-  a086=casadi_sq(a085);
-  a082=(a082+a086);
-  a082=CLIMB_F(sqrt)(a082);
-  a086=(a059/a082);
-  a087=(a010*a086);
-  a088=(a087/a082);
-  a089=(a084+a084);
-  a090=(a083/a082);
-  a091=(a018*a028);
-  a092=(a015*a003);
-  a091=(a091-a092);
-  a092=(a014*a003);
-  a091=(a091-a092);
-  a092=(a027*a022);
-  a091=(a091+a092);
-  a092=(a030*a028);
-  a093=(a092*a031);
-  a091=(a091+a093);
-  a093=CLIMB_R(2.);
-  a093=(a093*a019);
-  a093=(a093*a016);
-  a094=(a093*a006);
-  a094=(a094*a025);
-  a095=(a094*a013);
-  a096=(a095*a028);
-  a097=(a096*a001);
-  a091=(a091+a097);
-  a097=(a090*a091);
-  a084=(a084/a082);
-  a098=(a084*a010);
-  a097=(a097+a098);
-  a098=(a085/a082);
-  a011=(a011*a008);
-  a011=(a011*a009);
-  a009=(a011*a003);
-  a044=(a019*a044);
-  a044=(a044*a026);
-  a099=(a044*a000);
-  a009=(a009-a099);
-  a016=(a016*a008);
-  a016=(a016*a006);
-  a099=(a016*a028);
-  a009=(a009-a099);
-  a008=(a008*a005);
-  a008=(a008*a006);
-  a099=(a008*a003);
-  a009=(a009+a099);
-  a045=(a019*a045);
-  a045=(a045*a006);
-  a045=(a045*a026);
-  a099=(a045*a000);
-  a009=(a009-a099);
-  a023=(a023*a005);
-  a023=(a023*a006);
-  a023=(a023*a026);
-  a099=(a023*a000);
-  a100=(a099*a021);
-  a009=(a009+a100);
-  a029=(a029*a005);
-  a029=(a029*a006);
-  a029=(a029*a026);
-  a026=(a029*a020);
-  a100=(a026*a031);
-  a009=(a009+a100);
-  a093=(a093*a005);
-  a093=(a093*a006);
-  a093=(a093*a025);
-  a025=(a093*a013);
-  a006=(a025*a020);
-  a005=(a006*a001);
-  a009=(a009+a005);
-  a005=(a098*a009);
-  a097=(a097+a005);
-  a097=(a097/a082);
-  a005=(a097/a082);
-  a005=(a005*a059);
-  a059=(a098/a082);
-  a100=(a009*a086);
-  a059=(a059*a100);
-  a005=(a005+a059);
-  a059=(a084/a082);
-  a059=(a059*a087);
-  a005=(a005+a059);
-  a059=(a090/a082);
-  a087=(a091*a086);
-  a059=(a059*a087);
-  a005=(a005+a059);
-  a059=(a082+a082);
-  a005=(a005/a059);
-  a089=(a089*a005);
-  a088=(a088-a089);
-  a081=(a081+a081);
-  a081=(a081*a005);
-  a089=(a071*a081);
-  a059=(a097*a080);
-  a100=(a100/a082);
-  a085=(a085+a085);
-  a085=(a085*a005);
-  a100=(a100-a085);
-  a085=(a078*a100);
-  a059=(a059+a085);
-  a085=(a076*a088);
-  a059=(a059+a085);
-  a089=(a089-a059);
-  a087=(a087/a082);
-  a083=(a083+a083);
-  a083=(a083*a005);
-  a087=(a087-a083);
-  a083=(a074*a087);
-  a089=(a089+a083);
-  a083=(a076*a089);
-  a083=(a088+a083);
-  a005=(a009*a080);
-  a082=(a072*a100);
-  a005=(a005-a082);
-  a077=(a077*a089);
-  a005=(a005+a077);
-  a077=(a005/a067);
-  a070=(a070+a070);
-  a082=(a074*a091);
-  a059=(a076*a010);
-  a082=(a082-a059);
-  a059=(a078*a009);
-  a082=(a082-a059);
-  a059=(a072*a097);
-  a082=(a082+a059);
-  a082=(a082/a067);
-  a059=(a082/a067);
-  a059=(a059*a079);
-  a079=(a078/a067);
-  a079=(a079*a005);
-  a059=(a059-a079);
-  a079=(a076/a067);
-  a005=(a010*a080);
-  a088=(a072*a088);
-  a005=(a005-a088);
-  a075=(a075*a089);
-  a005=(a005+a075);
-  a079=(a079*a005);
-  a059=(a059-a079);
-  a079=(a074/a067);
-  a075=(a072*a087);
-  a088=(a091*a080);
-  a075=(a075-a088);
-  a073=(a073*a089);
-  a075=(a075-a073);
-  a079=(a079*a075);
-  a059=(a059-a079);
-  a079=(a071/a067);
-  a072=(a072*a081);
-  a060=(a060*a089);
-  a072=(a072+a060);
-  a079=(a079*a072);
-  a059=(a059-a079);
-  a079=(a067+a067);
-  a059=(a059/a079);
-  a070=(a070*a059);
-  a077=(a077+a070);
-  a070=(a058*a077);
-  a079=(a082/a049);
-  a070=(a070-a079);
-  a005=(a005/a067);
-  a069=(a069+a069);
-  a069=(a069*a059);
-  a005=(a005+a069);
-  a069=(a050*a005);
-  a070=(a070-a069);
-  a075=(a075/a067);
-  a068=(a068+a068);
-  a068=(a068*a059);
-  a075=(a075+a068);
-  a068=(a055*a075);
-  a070=(a070+a068);
-  a072=(a072/a067);
-  a066=(a066+a066);
-  a066=(a066*a059);
-  a072=(a072+a066);
-  a066=(a052*a072);
-  a070=(a070+a066);
-  a066=(a058*a070);
-  a066=(a077-a066);
-  a059=(a083+a066);
-  a067=(a055*a070);
-  a067=(a075-a067);
-  a068=(a041*a067);
-  a069=(a046*a066);
-  a068=(a068-a069);
-  a069=(a052*a070);
-  a069=(a069-a072);
-  a079=(a069/a040);
-  a068=(a068+a079);
-  a079=(a046*a068);
-  a059=(a059+a079);
-  a079=(a097/a049);
-  a060=(a078*a089);
-  a100=(a100+a060);
-  a060=(a058*a100);
-  a079=(a079+a060);
-  a060=(a050*a083);
-  a079=(a079-a060);
-  a071=(a071*a089);
-  a071=(a071-a081);
-  a081=(a052*a071);
-  a079=(a079+a081);
-  a089=(a074*a089);
-  a087=(a087-a089);
-  a089=(a055*a087);
-  a079=(a079-a089);
-  a089=(a050*a079);
-  a059=(a059+a089);
-  a089=(a007*a059);
-  a081=(a012*a059);
-  a089=(a089+a081);
-  a090=(a090*a086);
-  a074=(a074*a080);
-  a090=(a090-a074);
-  a074=(a055/a049);
-  a090=(a090-a074);
-  a081=(a014*a090);
-  a089=(a089-a081);
-  a081=(a015*a090);
-  a089=(a089-a081);
-  a078=(a078*a080);
-  a098=(a098*a086);
-  a078=(a078+a098);
-  a098=(a058/a049);
-  a078=(a078+a098);
-  a008=(a008*a078);
-  a089=(a089+a008);
-  a011=(a011*a078);
-  a089=(a089+a011);
-  a089=(a004*a089);
-  a076=(a076*a080);
-  a084=(a084*a086);
-  a076=(a076+a084);
-  a084=(a050/a049);
-  a076=(a076-a084);
-  a086=(a027*a076);
-  a059=(a017*a059);
-  a086=(a086-a059);
-  a059=(a001*a090);
-  a095=(a095*a059);
-  a086=(a086+a095);
-  a095=(a031*a090);
-  a095=(a030*a095);
-  a086=(a086+a095);
-  a095=(a018*a090);
-  a086=(a086+a095);
-  a016=(a016*a078);
-  a086=(a086-a016);
-  a086=(a022*a086);
-  a036=(a036*a076);
-  a032=(a032*a076);
-  a036=(a036-a032);
-  a018=(a018*a076);
-  a036=(a036-a018);
-  a027=(a027*a090);
-  a036=(a036+a027);
-  a027=(a055*a079);
-  a027=(a087+a027);
-  a018=(a052*a079);
-  a018=(a018-a071);
-  a032=(a018/a040);
-  a016=(a058*a079);
-  a016=(a100-a016);
-  a095=(a046*a016);
-  a080=(a041*a027);
-  a095=(a095+a080);
-  a032=(a032-a095);
-  a095=(a041*a032);
-  a095=(a027+a095);
-  a068=(a056*a068);
-  a066=(a061*a066);
-  a068=(a068-a066);
-  a066=(a042*a016);
-  a068=(a068-a066);
-  a043=(a043*a032);
-  a068=(a068+a043);
-  a100=(a053*a100);
-  a077=(a063*a077);
-  a100=(a100+a077);
-  a065=(a065*a070);
-  a100=(a100-a065);
-  a057=(a057*a079);
-  a100=(a100-a057);
-  a057=(a009/a049);
-  a100=(a100+a057);
-  a057=(a100/a049);
-  a051=(a051+a051);
-  a058=(a058*a009);
-  a055=(a055*a091);
-  a050=(a050*a010);
-  a055=(a055+a050);
-  a058=(a058-a055);
-  a097=(a053*a097);
-  a058=(a058+a097);
-  a082=(a063*a082);
-  a058=(a058-a082);
-  a058=(a058/a049);
-  a058=(a058/a049);
-  a052=(a052/a049);
-  a072=(a063*a072);
-  a082=(a062*a070);
-  a072=(a072+a082);
-  a071=(a053*a071);
-  a072=(a072+a071);
-  a071=(a047*a079);
-  a072=(a072+a071);
-  a052=(a052*a072);
-  a058=(a058+a052);
-  a038=(a038*a070);
-  a083=(a053*a083);
-  a005=(a063*a005);
-  a083=(a083+a005);
-  a038=(a038-a083);
-  a056=(a056*a079);
-  a038=(a038+a056);
-  a010=(a010/a049);
-  a038=(a038-a010);
-  a084=(a084*a038);
-  a058=(a058+a084);
-  a063=(a063*a075);
-  a064=(a064*a070);
-  a063=(a063-a064);
-  a053=(a053*a087);
-  a063=(a063-a053);
-  a054=(a054*a079);
-  a063=(a063+a054);
-  a091=(a091/a049);
-  a063=(a063-a091);
-  a074=(a074*a063);
-  a058=(a058+a074);
-  a098=(a098*a100);
-  a058=(a058+a098);
-  a098=(a049+a049);
-  a058=(a058/a098);
-  a051=(a051*a058);
-  a057=(a057-a051);
-  a051=(a041*a057);
-  a068=(a068+a051);
-  a051=(a068/a040);
-  a095=(a095+a051);
-  a051=(a037+a037);
-  a062=(a062/a040);
-  a062=(a062*a069);
-  a047=(a047/a040);
-  a047=(a047*a018);
-  a062=(a062+a047);
-  a047=(a048/a040);
-  a072=(a072/a049);
-  a018=(a048+a048);
-  a018=(a018*a058);
-  a072=(a072-a018);
-  a047=(a047*a072);
-  a062=(a062+a047);
-  a047=(a046/a040);
-  a047=(a047*a068);
-  a062=(a062+a047);
-  a061=(a061*a067);
-  a042=(a042*a027);
-  a061=(a061-a042);
-  a037=(a037*a032);
-  a061=(a061+a037);
-  a041=(a041+a041);
-  a063=(a063/a049);
-  a039=(a039+a039);
-  a039=(a039*a058);
-  a063=(a063-a039);
-  a041=(a041*a063);
-  a061=(a061-a041);
-  a072=(a072/a040);
-  a061=(a061+a072);
-  a057=(a046*a057);
-  a061=(a061+a057);
-  a048=(a048*a061);
-  a062=(a062+a048);
-  a040=(a040+a040);
-  a062=(a062/a040);
-  a051=(a051*a062);
-  a095=(a095-a051);
-  a051=(a017*a095);
-  a036=(a036-a051);
-  a036=(a028*a036);
-  a086=(a086-a036);
-  a089=(a089+a086);
-  a014=(a014*a076);
-  a015=(a015*a076);
-  a014=(a014+a015);
-  a015=(a007*a095);
-  a014=(a014+a015);
-  a095=(a012*a095);
-  a014=(a014+a095);
-  a014=(a003*a014);
-  a089=(a089-a014);
-  a014=arg[1][2];
-  a089=(a089*a014);
-  a014=(a022*a076);
-  a095=(a001*a014);
-  a034=(a034*a095);
-  a059=(a028*a059);
-  a094=(a094*a059);
-  a034=(a034+a094);
-  a013=(a013+a013);
-  a004=(a004*a076);
-  a094=(a007*a004);
-  a059=(a017*a014);
-  a094=(a094-a059);
-  a004=(a012*a004);
-  a094=(a094+a004);
-  a003=(a003*a090);
-  a007=(a007*a003);
-  a094=(a094-a007);
-  a012=(a012*a003);
-  a094=(a094-a012);
-  a012=(a028*a090);
-  a017=(a017*a012);
-  a094=(a094+a017);
-  a013=(a013*a094);
-  a034=(a034+a013);
-  a013=(a001*a078);
-  a094=(a020*a013);
-  a093=(a093*a094);
-  a034=(a034+a093);
-  a093=arg[1][5];
-  a034=(a034*a093);
-  a089=(a089+a034);
-  a028=(a028*a076);
-  a028=(a024*a028);
-  a022=(a022*a090);
-  a024=(a024*a022);
-  a028=(a028+a024);
-  a024=(a021*a078);
-  a023=(a023*a024);
-  a028=(a028+a023);
-  a045=(a045*a078);
-  a028=(a028-a045);
-  a044=(a044*a078);
-  a028=(a028-a044);
-  a025=(a025*a013);
-  a031=(a031*a078);
-  a029=(a029*a031);
-  a025=(a025+a029);
-  a021=(a021*a025);
-  a046=(a046*a032);
-  a016=(a016+a046);
-  a033=(a033*a016);
-  a099=(a099*a078);
-  a033=(a033+a099);
-  a020=(a020*a033);
-  a021=(a021-a020);
-  a021=(a021+a086);
-  a019=(a019*a021);
-  a028=(a028+a019);
-  a028=(a001*a028);
+  a005=CLIMB_F(sin)(a005);
+  a008=(a000*a005);
+  a007=(a007-a008);
+  a008=arg[2][4];
+  a009=(a007*a008);
+  a010=arg[2][2];
+  a011=(a001*a010);
+  a012=(a009-a011);
+  a013=arg[1][2];
+  a012=(a012*a013);
+  a014=arg[1][0];
+  a012=(a012-a014);
+  a003=CLIMB_F(cos)(a003);
+  a015=(a002*a009);
+  a015=(a003*a015);
+  a016=arg[1][6];
+  a015=(a015*a016);
+  a012=(a012+a015);
+  if (res[0]!=0) res[0][0]=a012;
+  a011=(a011-a009);
+  a011=(a011*a013);
+  a011=(a014+a011);
+  a011=(a011-a015);
+  if (res[0]!=0) res[0][1]=a011;
+  a011=(a010*a001);
+  a011=(a011*a013);
+  a014=(a014+a011);
+  a011=(-a014);
+  if (res[0]!=0) res[0][2]=a011;
+  if (res[0]!=0) res[0][3]=a014;
+  a014=(a003*a016);
+  if (res[0]!=0) res[0][4]=a014;
+  a014=arg[2][1];
+  a011=(a010*a014);
+  a015=arg[2][8];
+  a009=arg[2][0];
+  a012=(a015*a009);
+  a017=(a015*a014);
+  a012=(a012+a017);
+  a017=arg[2][3];
+  a018=(a017*a009);
+  a019=arg[0][5];
+  a020=casadi_sq(a019);
+  a021=(a018*a020);
+  a022=(a021*a001);
+  a012=(a012+a022);
+  a022=(a008*a014);
+  a023=(a022*a020);
+  a024=(a023*a007);
+  a012=(a012-a024);
+  a020=(a011*a020);
+  a024=(a020*a001);
+  a012=(a012+a024);
+  a024=(a002*a008);
+  a025=(a024*a014);
+  a026=arg[2][9];
+  a027=casadi_sq(a026);
+  a025=(a025*a027);
+  a028=(a025*a004);
+  a029=(a000*a006);
+  a030=(a001*a005);
+  a029=(a029+a030);
+  a030=(a028*a029);
+  a012=(a012+a030);
+  a030=casadi_sq(a002);
+  a030=(a030*a008);
+  a031=(a030*a014);
+  a031=(a031*a027);
+  a032=casadi_sq(a003);
+  a033=(a031*a032);
+  a034=(a033*a007);
+  a012=(a012-a034);
+  a034=-CLIMB_R(2.);
+  a035=(a034*a002);
+  a035=(a035*a008);
   a035=(a035*a014);
-  a096=(a096*a090);
-  a035=(a035+a096);
-  a006=(a006*a078);
-  a035=(a035+a006);
-  a001=(a001+a001);
-  a092=(a092*a090);
+  a035=(a035*a026);
+  a036=(a035*a019);
+  a037=(a036*a003);
+  a038=(a037*a007);
+  a012=(a012+a038);
+  a038=(a018*a001);
+  a039=(a022*a007);
+  a038=(a038-a039);
+  a039=(a011*a001);
+  a038=(a038+a039);
+  a039=(a009+a014);
+  a040=CLIMB_R(1.);
+  a041=casadi_sq(a039);
+  a041=(a040+a041);
+  a042=casadi_sq(a038);
+  a041=(a041+a042);
+  a041=CLIMB_F(sqrt)(a041);
+  a042=(a039/a041);
+  a043=(a038*a042);
+  a044=arg[2][5];
+  a045=arg[2][6];
+  a044=(a044+a045);
+  a046=casadi_sq(a017);
+  a046=(a046*a009);
+  a044=(a044+a046);
+  a046=casadi_sq(a008);
+  a047=(a046*a014);
+  a044=(a044+a047);
+  a047=casadi_sq(a010);
+  a047=(a047*a014);
+  a044=(a044+a047);
+  a034=(a034*a008);
+  a034=(a034*a010);
+  a034=(a034*a014);
+  a047=(a034*a006);
+  a044=(a044+a047);
+  a047=(a038/a041);
+  a048=(a044*a047);
+  a043=(a043+a048);
+  a048=(a043/a041);
+  a049=(a042/a041);
+  a050=casadi_sq(a049);
+  a051=casadi_sq(a042);
+  a040=(a040-a051);
+  a051=casadi_sq(a040);
+  a050=(a050+a051);
+  a051=arg[2][11];
+  a052=casadi_sq(a051);
+  a050=(a050+a052);
+  a052=(a042*a047);
+  a053=casadi_sq(a052);
+  a050=(a050+a053);
+  a050=CLIMB_F(sqrt)(a050);
+  a053=(a049/a050);
+  a054=(a048*a053);
+  a055=(a043*a042);
+  a055=(a038-a055);
+  a056=(a040/a050);
+  a057=(a055*a056);
+  a054=(a054+a057);
+  a057=(a018*a000);
+  a058=(a022*a029);
+  a057=(a057-a058);
+  a058=(a011*a000);
+  a057=(a057+a058);
+  a051=(a051/a050);
+  a058=(a057*a051);
+  a054=(a054+a058);
+  a058=(a043*a047);
+  a058=(a044-a058);
+  a059=(a052/a050);
+  a060=(a058*a059);
+  a054=(a054-a060);
+  a060=(a054/a050);
+  a061=(a054*a053);
+  a061=(a061-a048);
+  a062=(a057*a047);
+  a063=(a062/a041);
+  a064=(a063*a053);
+  a065=(a062*a042);
+  a066=(a065*a056);
+  a064=(a064-a066);
+  a066=(a039*a051);
+  a064=(a064+a066);
+  a066=(a062*a047);
+  a066=(a057-a066);
+  a067=(a066*a059);
+  a064=(a064-a067);
+  a067=(a064*a053);
+  a067=(a067-a063);
+  a068=casadi_sq(a067);
+  a069=(a064*a056);
+  a069=(a065+a069);
+  a070=casadi_sq(a069);
+  a068=(a068+a070);
+  a070=(a064*a051);
+  a070=(a039-a070);
+  a071=casadi_sq(a070);
+  a068=(a068+a071);
+  a071=(a064*a059);
+  a071=(a066+a071);
+  a072=casadi_sq(a071);
+  a068=(a068+a072);
+  a068=CLIMB_F(sqrt)(a068);
+  a072=(a067/a068);
+  a073=(a061*a072);
+  a074=(a054*a056);
+  a074=(a055-a074);
+  a075=(a069/a068);
+  a076=(a074*a075);
+  a073=(a073-a076);
+  a076=(a054*a051);
+  a076=(a057-a076);
+  a077=(a070/a068);
+  a078=(a076*a077);
+  a073=(a073+a078);
+  a078=(a054*a059);
+  a078=(a058+a078);
+  a079=(a071/a068);
+  a080=(a078*a079);
+  a073=(a073+a080);
+  a080=(a064/a050);
+  a081=(a080/a068);
+  a082=(a073*a081);
+  a060=(a060-a082);
+  a082=(a073*a072);
+  a082=(a061-a082);
+  a083=casadi_sq(a082);
+  a084=(a073*a075);
+  a084=(a074+a084);
+  a085=casadi_sq(a084);
+  a083=(a083+a085);
+  a085=(a073*a077);
+  a085=(a076-a085);
+  a086=casadi_sq(a085);
+  a083=(a083+a086);
+  a086=(a073*a079);
+  a086=(a078-a086);
+  a087=casadi_sq(a086);
+  a083=(a083+a087);
+  a083=CLIMB_F(sqrt)(a083);
+  a087=(a060/a083);
+  a088=(a012*a087);
+  a089=(a088/a083);
+  a090=(a085+a085);
+  a091=(a084/a083);
+  a092=(a023*a029);
+  a093=(a021*a000);
+  a092=(a092-a093);
+  a093=(a020*a000);
+  a092=(a092-a093);
+  a093=(a028*a007);
+  a092=(a092+a093);
+  a093=(a031*a029);
+  a094=(a093*a032);
+  a092=(a092+a094);
+  a094=CLIMB_R(2.);
+  a094=(a094*a002);
+  a094=(a094*a008);
+  a095=(a094*a014);
+  a095=(a095*a026);
+  a096=(a095*a019);
+  a097=(a096*a029);
+  a098=(a097*a003);
+  a092=(a092+a098);
+  a098=(a091*a092);
+  a085=(a085/a083);
+  a099=(a085*a012);
+  a098=(a098+a099);
+  a099=(a086/a083);
+  a017=(a017*a015);
+  a017=(a017*a009);
+  a009=(a017*a000);
+  a045=(a002*a045);
+  a045=(a045*a027);
+  a100=(a045*a004);
+  a009=(a009-a100);
+  a008=(a008*a015);
+  a008=(a008*a014);
+  a100=(a008*a029);
+  a009=(a009-a100);
+  a015=(a015*a010);
+  a015=(a015*a014);
+  a100=(a015*a000);
+  a009=(a009+a100);
+  a046=(a002*a046);
+  a046=(a046*a014);
+  a046=(a046*a027);
+  a100=(a046*a004);
+  a009=(a009-a100);
+  a024=(a024*a010);
+  a024=(a024*a014);
+  a024=(a024*a027);
+  a100=(a024*a004);
+  a101=(a100*a006);
+  a009=(a009+a101);
+  a030=(a030*a010);
   a030=(a030*a014);
-  a092=(a092-a030);
-  a026=(a026*a078);
-  a092=(a092+a026);
-  a001=(a001*a092);
-  a035=(a035+a001);
-  a000=(a000*a035);
-  a028=(a028-a000);
-  a028=(a028*a002);
-  a089=(a089+a028);
-  if (res[0]!=0) res[0][1]=a089;
-  a089=arg[1][4];
-  if (res[0]!=0) res[0][2]=a089;
-  if (res[0]!=0) res[0][3]=a089;
-  if (res[0]!=0) res[0][4]=a089;
+  a030=(a030*a027);
+  a027=(a030*a005);
+  a101=(a027*a032);
+  a009=(a009+a101);
+  a094=(a094*a010);
+  a094=(a094*a014);
+  a094=(a094*a026);
+  a026=(a094*a019);
+  a014=(a026*a005);
+  a010=(a014*a003);
+  a009=(a009+a010);
+  a010=(a099*a009);
+  a098=(a098+a010);
+  a098=(a098/a083);
+  a010=(a098/a083);
+  a010=(a010*a060);
+  a060=(a099/a083);
+  a101=(a009*a087);
+  a060=(a060*a101);
+  a010=(a010+a060);
+  a060=(a085/a083);
+  a060=(a060*a088);
+  a010=(a010+a060);
+  a060=(a091/a083);
+  a088=(a092*a087);
+  a060=(a060*a088);
+  a010=(a010+a060);
+  a060=(a083+a083);
+  a010=(a010/a060);
+  a090=(a090*a010);
+  a089=(a089-a090);
+  a082=(a082+a082);
+  a082=(a082*a010);
+  a090=(a072*a082);
+  a060=(a098*a081);
+  a101=(a101/a083);
+  a086=(a086+a086);
+  a086=(a086*a010);
+  a101=(a101-a086);
+  a086=(a079*a101);
+  a060=(a060+a086);
+  a086=(a077*a089);
+  a060=(a060+a086);
+  a090=(a090-a060);
+  a088=(a088/a083);
+  a084=(a084+a084);
+  a084=(a084*a010);
+  a088=(a088-a084);
+  a084=(a075*a088);
+  a090=(a090+a084);
+  a084=(a077*a090);
+  a084=(a089+a084);
+  a010=(a009*a081);
+  a083=(a073*a101);
+  a010=(a010-a083);
+  a078=(a078*a090);
+  a010=(a010+a078);
+  a078=(a010/a068);
+  a071=(a071+a071);
+  a083=(a075*a092);
+  a060=(a077*a012);
+  a083=(a083-a060);
+  a060=(a079*a009);
+  a083=(a083-a060);
+  a060=(a073*a098);
+  a083=(a083+a060);
+  a083=(a083/a068);
+  a060=(a083/a068);
+  a060=(a060*a080);
+  a080=(a079/a068);
+  a080=(a080*a010);
+  a060=(a060-a080);
+  a080=(a077/a068);
+  a010=(a012*a081);
+  a089=(a073*a089);
+  a010=(a010-a089);
+  a076=(a076*a090);
+  a010=(a010+a076);
+  a080=(a080*a010);
+  a060=(a060-a080);
+  a080=(a075/a068);
+  a076=(a073*a088);
+  a089=(a092*a081);
+  a076=(a076-a089);
+  a074=(a074*a090);
+  a076=(a076-a074);
+  a080=(a080*a076);
+  a060=(a060-a080);
+  a080=(a072/a068);
+  a073=(a073*a082);
+  a061=(a061*a090);
+  a073=(a073+a061);
+  a080=(a080*a073);
+  a060=(a060-a080);
+  a080=(a068+a068);
+  a060=(a060/a080);
+  a071=(a071*a060);
+  a078=(a078+a071);
+  a071=(a059*a078);
+  a080=(a083/a050);
+  a071=(a071-a080);
+  a010=(a010/a068);
+  a070=(a070+a070);
+  a070=(a070*a060);
+  a010=(a010+a070);
+  a070=(a051*a010);
+  a071=(a071-a070);
+  a076=(a076/a068);
+  a069=(a069+a069);
+  a069=(a069*a060);
+  a076=(a076+a069);
+  a069=(a056*a076);
+  a071=(a071+a069);
+  a073=(a073/a068);
+  a067=(a067+a067);
+  a067=(a067*a060);
+  a073=(a073+a067);
+  a067=(a053*a073);
+  a071=(a071+a067);
+  a067=(a059*a071);
+  a067=(a078-a067);
+  a060=(a084+a067);
+  a068=(a056*a071);
+  a068=(a076-a068);
+  a069=(a042*a068);
+  a070=(a047*a067);
+  a069=(a069-a070);
+  a070=(a053*a071);
+  a070=(a070-a073);
+  a080=(a070/a041);
+  a069=(a069+a080);
+  a080=(a047*a069);
+  a060=(a060+a080);
+  a080=(a098/a050);
+  a061=(a079*a090);
+  a101=(a101+a061);
+  a061=(a059*a101);
+  a080=(a080+a061);
+  a061=(a051*a084);
+  a080=(a080-a061);
+  a072=(a072*a090);
+  a072=(a072-a082);
+  a082=(a053*a072);
+  a080=(a080+a082);
+  a090=(a075*a090);
+  a088=(a088-a090);
+  a090=(a056*a088);
+  a080=(a080-a090);
+  a090=(a051*a080);
+  a060=(a060+a090);
+  a090=(a011*a060);
+  a082=(a018*a060);
+  a090=(a090+a082);
+  a091=(a091*a087);
+  a075=(a075*a081);
+  a091=(a091-a075);
+  a075=(a056/a050);
+  a091=(a091-a075);
+  a082=(a020*a091);
+  a090=(a090-a082);
+  a082=(a021*a091);
+  a090=(a090-a082);
+  a079=(a079*a081);
+  a099=(a099*a087);
+  a079=(a079+a099);
+  a099=(a059/a050);
+  a079=(a079+a099);
+  a015=(a015*a079);
+  a090=(a090+a015);
+  a017=(a017*a079);
+  a090=(a090+a017);
+  a090=(a001*a090);
+  a077=(a077*a081);
+  a085=(a085*a087);
+  a077=(a077+a085);
+  a085=(a051/a050);
+  a077=(a077-a085);
+  a087=(a028*a077);
+  a060=(a022*a060);
+  a087=(a087-a060);
+  a060=(a003*a091);
+  a096=(a096*a060);
+  a087=(a087+a096);
+  a096=(a032*a091);
+  a096=(a031*a096);
+  a087=(a087+a096);
+  a096=(a023*a091);
+  a087=(a087+a096);
+  a008=(a008*a079);
+  a087=(a087-a008);
+  a087=(a007*a087);
+  a037=(a037*a077);
+  a033=(a033*a077);
+  a037=(a037-a033);
+  a023=(a023*a077);
+  a037=(a037-a023);
+  a028=(a028*a091);
+  a037=(a037+a028);
+  a028=(a056*a080);
+  a028=(a088+a028);
+  a023=(a053*a080);
+  a023=(a023-a072);
+  a033=(a023/a041);
+  a008=(a059*a080);
+  a008=(a101-a008);
+  a096=(a047*a008);
+  a081=(a042*a028);
+  a096=(a096+a081);
+  a033=(a033-a096);
+  a096=(a042*a033);
+  a096=(a028+a096);
+  a069=(a057*a069);
+  a067=(a062*a067);
+  a069=(a069-a067);
+  a067=(a043*a008);
+  a069=(a069-a067);
+  a044=(a044*a033);
+  a069=(a069+a044);
+  a101=(a054*a101);
+  a078=(a064*a078);
+  a101=(a101+a078);
+  a066=(a066*a071);
+  a101=(a101-a066);
+  a058=(a058*a080);
+  a101=(a101-a058);
+  a058=(a009/a050);
+  a101=(a101+a058);
+  a058=(a101/a050);
+  a052=(a052+a052);
+  a059=(a059*a009);
+  a056=(a056*a092);
+  a051=(a051*a012);
+  a056=(a056+a051);
+  a059=(a059-a056);
+  a098=(a054*a098);
+  a059=(a059+a098);
+  a083=(a064*a083);
+  a059=(a059-a083);
+  a059=(a059/a050);
+  a059=(a059/a050);
+  a053=(a053/a050);
+  a073=(a064*a073);
+  a083=(a063*a071);
+  a073=(a073+a083);
+  a072=(a054*a072);
+  a073=(a073+a072);
+  a072=(a048*a080);
+  a073=(a073+a072);
+  a053=(a053*a073);
+  a059=(a059+a053);
+  a039=(a039*a071);
+  a084=(a054*a084);
+  a010=(a064*a010);
+  a084=(a084+a010);
+  a039=(a039-a084);
+  a057=(a057*a080);
+  a039=(a039+a057);
+  a012=(a012/a050);
+  a039=(a039-a012);
+  a085=(a085*a039);
+  a059=(a059+a085);
+  a064=(a064*a076);
+  a065=(a065*a071);
+  a064=(a064-a065);
+  a054=(a054*a088);
+  a064=(a064-a054);
+  a055=(a055*a080);
+  a064=(a064+a055);
+  a092=(a092/a050);
+  a064=(a064-a092);
+  a075=(a075*a064);
+  a059=(a059+a075);
+  a099=(a099*a101);
+  a059=(a059+a099);
+  a099=(a050+a050);
+  a059=(a059/a099);
+  a052=(a052*a059);
+  a058=(a058-a052);
+  a052=(a042*a058);
+  a069=(a069+a052);
+  a052=(a069/a041);
+  a096=(a096+a052);
+  a052=(a038+a038);
+  a063=(a063/a041);
+  a063=(a063*a070);
+  a048=(a048/a041);
+  a048=(a048*a023);
+  a063=(a063+a048);
+  a048=(a049/a041);
+  a073=(a073/a050);
+  a023=(a049+a049);
+  a023=(a023*a059);
+  a073=(a073-a023);
+  a048=(a048*a073);
+  a063=(a063+a048);
+  a048=(a047/a041);
+  a048=(a048*a069);
+  a063=(a063+a048);
+  a062=(a062*a068);
+  a043=(a043*a028);
+  a062=(a062-a043);
+  a038=(a038*a033);
+  a062=(a062+a038);
+  a042=(a042+a042);
+  a064=(a064/a050);
+  a040=(a040+a040);
+  a040=(a040*a059);
+  a064=(a064-a040);
+  a042=(a042*a064);
+  a062=(a062-a042);
+  a073=(a073/a041);
+  a062=(a062+a073);
+  a058=(a047*a058);
+  a062=(a062+a058);
+  a049=(a049*a062);
+  a063=(a063+a049);
+  a041=(a041+a041);
+  a063=(a063/a041);
+  a052=(a052*a063);
+  a096=(a096-a052);
+  a052=(a022*a096);
+  a037=(a037-a052);
+  a037=(a029*a037);
+  a087=(a087-a037);
+  a090=(a090+a087);
+  a020=(a020*a077);
+  a021=(a021*a077);
+  a020=(a020+a021);
+  a021=(a011*a096);
+  a020=(a020+a021);
+  a096=(a018*a096);
+  a020=(a020+a096);
+  a020=(a000*a020);
+  a090=(a090-a020);
+  a090=(a090*a013);
+  a013=(a007*a077);
+  a020=(a003*a013);
+  a035=(a035*a020);
+  a060=(a029*a060);
+  a095=(a095*a060);
+  a035=(a035+a095);
+  a019=(a019+a019);
+  a001=(a001*a077);
+  a095=(a011*a001);
+  a060=(a022*a013);
+  a095=(a095-a060);
+  a001=(a018*a001);
+  a095=(a095+a001);
+  a000=(a000*a091);
+  a011=(a011*a000);
+  a095=(a095-a011);
+  a018=(a018*a000);
+  a095=(a095-a018);
+  a018=(a029*a091);
+  a022=(a022*a018);
+  a095=(a095+a022);
+  a019=(a019*a095);
+  a035=(a035+a019);
+  a019=(a003*a079);
+  a095=(a005*a019);
+  a094=(a094*a095);
+  a035=(a035+a094);
+  a094=arg[1][5];
+  a035=(a035*a094);
+  a090=(a090+a035);
+  a029=(a029*a077);
+  a029=(a025*a029);
+  a007=(a007*a091);
+  a025=(a025*a007);
+  a029=(a029+a025);
+  a025=(a006*a079);
+  a024=(a024*a025);
+  a029=(a029+a024);
+  a046=(a046*a079);
+  a029=(a029-a046);
+  a045=(a045*a079);
+  a029=(a029-a045);
+  a026=(a026*a019);
+  a032=(a032*a079);
+  a030=(a030*a032);
+  a026=(a026+a030);
+  a006=(a006*a026);
+  a047=(a047*a033);
+  a008=(a008+a047);
+  a034=(a034*a008);
+  a100=(a100*a079);
+  a034=(a034+a100);
+  a005=(a005*a034);
+  a006=(a006-a005);
+  a006=(a006+a087);
+  a002=(a002*a006);
+  a029=(a029+a002);
+  a029=(a003*a029);
+  a036=(a036*a013);
+  a097=(a097*a091);
+  a036=(a036+a097);
+  a014=(a014*a079);
+  a036=(a036+a014);
+  a003=(a003+a003);
+  a093=(a093*a091);
+  a031=(a031*a013);
+  a093=(a093-a031);
+  a027=(a027*a079);
+  a093=(a093+a027);
+  a003=(a003*a093);
+  a036=(a036+a003);
+  a004=(a004*a036);
+  a029=(a029-a004);
+  a029=(a029*a016);
+  a090=(a090+a029);
+  if (res[0]!=0) res[0][5]=a090;
+  a090=arg[1][4];
+  if (res[0]!=0) res[0][6]=a090;
+  if (res[0]!=0) res[0][7]=a090;
+  if (res[0]!=0) res[0][8]=a090;
   return 0;
 }
 
@@ -12268,7 +12545,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_rates_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_times:(p[12])->(ts_tmax[2]) */
+/* dsac_e_stance_slip_neg_times:(p[13])->(ts_tmax[2]) */
 static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -12368,7 +12645,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_times_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_contact:(x[7],p[12])->(nt[2]) */
+/* dsac_e_stance_slip_neg_contact:(x[7],p[13])->(nt[2]) */
 static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -12750,7 +13027,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_contact_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_enabled:(x[7],p[12])->(enabled[5]) */
+/* dsac_e_stance_slip_neg_enabled:(x[7],p[13])->(enabled[9]) */
 static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -12759,9 +13036,16 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41;
-  a00=CLIMB_R(1.);
+  a00=-CLIMB_R(5.0000000000000000e-01);
+  a01=arg[1][12];
+  a00=(a00+a01);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  a00=CLIMB_R(1.);
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a00;
   a01=arg[1][11];
   a02=arg[1][0];
   a03=arg[1][1];
@@ -13043,7 +13327,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a41=(a41/a23);
   a41=(-a41);
   a23=casadi_fmin(a41,a21);
-  if (res[0]!=0) res[0][2]=a23;
+  if (res[0]!=0) res[0][6]=a23;
   a34=(a34/a14);
   a10=(a10*a34);
   a10=(a10-a32);
@@ -13054,12 +13338,12 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=(-a01);
   a07=(a07-a10);
   a01=casadi_fmin(a01,a07);
-  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][7]=a01;
   a01=(-a01);
   a21=casadi_fmin(a21,a41);
   a21=(-a21);
   a01=casadi_fmin(a01,a21);
-  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][8]=a01;
   return 0;
 }
 
@@ -13150,8 +13434,980 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_enabled_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_e_guard_fall_back_jac:(x[7],p[12])->(dg_dx[1x7]) */
+/* dsac_e_guard_body_touches_far_wall_in_flight_jac:(x[7],p[13])->(dg_dx[1x7]) */
 static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0][2];
+  a2=arg[1][10];
+  a3=arg[0][6];
+  a4=CLIMB_F(sin)(a3);
+  a4=(a2*a4);
+  a4=(a1+a4);
+  a4=CLIMB_F(cos)(a4);
+  a5=arg[1][4];
+  a4=(a4*a5);
+  a1=CLIMB_F(cos)(a1);
+  a5=arg[1][2];
+  a1=(a1*a5);
+  a1=(a4-a1);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a3=CLIMB_F(cos)(a3);
+  a2=(a2*a4);
+  a3=(a3*a2);
+  if (res[0]!=0) res[0][6]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f39(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_flight_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_flight_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_flight_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_flight_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_far_wall_in_flight_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_far_wall_in_flight_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_body_touches_far_wall_in_flight_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_far_wall_in_flight_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_far_wall_in_flight_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_flight_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_flight_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_body_touches_far_wall_in_stance_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0][2];
+  a2=arg[1][10];
+  a3=arg[0][6];
+  a4=CLIMB_F(sin)(a3);
+  a4=(a2*a4);
+  a4=(a1+a4);
+  a4=CLIMB_F(cos)(a4);
+  a5=arg[1][4];
+  a4=(a4*a5);
+  a1=CLIMB_F(cos)(a1);
+  a5=arg[1][2];
+  a1=(a1*a5);
+  a1=(a4-a1);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a3=CLIMB_F(cos)(a3);
+  a2=(a2*a4);
+  a3=(a3*a2);
+  if (res[0]!=0) res[0][6]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f40(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_stance_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_stance_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_stance_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_stance_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_far_wall_in_stance_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_far_wall_in_stance_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_body_touches_far_wall_in_stance_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_far_wall_in_stance_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_far_wall_in_stance_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_stance_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_stance_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0][2];
+  a2=arg[1][10];
+  a3=arg[0][6];
+  a4=CLIMB_F(sin)(a3);
+  a4=(a2*a4);
+  a4=(a1+a4);
+  a4=CLIMB_F(cos)(a4);
+  a5=arg[1][4];
+  a4=(a4*a5);
+  a1=CLIMB_F(cos)(a1);
+  a5=arg[1][2];
+  a1=(a1*a5);
+  a1=(a4-a1);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a3=CLIMB_F(cos)(a3);
+  a2=(a2*a4);
+  a3=(a3*a2);
+  if (res[0]!=0) res[0][6]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f41(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0][2];
+  a2=arg[1][10];
+  a3=arg[0][6];
+  a4=CLIMB_F(sin)(a3);
+  a4=(a2*a4);
+  a4=(a1+a4);
+  a4=CLIMB_F(cos)(a4);
+  a5=arg[1][4];
+  a4=(a4*a5);
+  a1=CLIMB_F(cos)(a1);
+  a5=arg[1][2];
+  a1=(a1*a5);
+  a1=(a4-a1);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a3=CLIMB_F(cos)(a3);
+  a2=(a2*a4);
+  a3=(a3*a2);
+  if (res[0]!=0) res[0][6]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f42(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_body_touches_takeoff_wall_in_flight_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0][2];
+  a2=CLIMB_F(cos)(a1);
+  a3=arg[1][2];
+  a2=(a2*a3);
+  a3=arg[1][10];
+  a4=arg[0][6];
+  a5=CLIMB_F(sin)(a4);
+  a5=(a3*a5);
+  a1=(a1+a5);
+  a1=CLIMB_F(cos)(a1);
+  a5=arg[1][4];
+  a1=(a1*a5);
+  a2=(a2-a1);
+  if (res[0]!=0) res[0][2]=a2;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a4=CLIMB_F(cos)(a4);
+  a3=(a3*a1);
+  a4=(a4*a3);
+  a4=(-a4);
+  if (res[0]!=0) res[0][6]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f43(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_body_touches_takeoff_wall_in_stance_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0][2];
+  a2=CLIMB_F(cos)(a1);
+  a3=arg[1][2];
+  a2=(a2*a3);
+  a3=arg[1][10];
+  a4=arg[0][6];
+  a5=CLIMB_F(sin)(a4);
+  a5=(a3*a5);
+  a1=(a1+a5);
+  a1=CLIMB_F(cos)(a1);
+  a5=arg[1][4];
+  a1=(a1*a5);
+  a2=(a2-a1);
+  if (res[0]!=0) res[0][2]=a2;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a4=CLIMB_F(cos)(a4);
+  a3=(a3*a1);
+  a4=(a4*a3);
+  a4=(-a4);
+  if (res[0]!=0) res[0][6]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f44(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0][2];
+  a2=CLIMB_F(cos)(a1);
+  a3=arg[1][2];
+  a2=(a2*a3);
+  a3=arg[1][10];
+  a4=arg[0][6];
+  a5=CLIMB_F(sin)(a4);
+  a5=(a3*a5);
+  a1=(a1+a5);
+  a1=CLIMB_F(cos)(a1);
+  a5=arg[1][4];
+  a1=(a1*a5);
+  a2=(a2-a1);
+  if (res[0]!=0) res[0][2]=a2;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a4=CLIMB_F(cos)(a4);
+  a3=(a3*a1);
+  a4=(a4*a3);
+  a4=(-a4);
+  if (res[0]!=0) res[0][6]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f45(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0][2];
+  a2=CLIMB_F(cos)(a1);
+  a3=arg[1][2];
+  a2=(a2*a3);
+  a3=arg[1][10];
+  a4=arg[0][6];
+  a5=CLIMB_F(sin)(a4);
+  a5=(a3*a5);
+  a1=(a1+a5);
+  a1=CLIMB_F(cos)(a1);
+  a5=arg[1][4];
+  a1=(a1*a5);
+  a2=(a2-a1);
+  if (res[0]!=0) res[0][2]=a2;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a4=CLIMB_F(cos)(a4);
+  a3=(a3*a1);
+  a4=(a4*a3);
+  a4=(-a4);
+  if (res[0]!=0) res[0][6]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f46(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_fall_back_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -13170,7 +14426,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f47(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_alloc_mem(void) {
@@ -13256,8 +14512,884 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_guard_impact_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_hinge_touches_far_wall_in_flight_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[1][2];
+  a2=arg[0][2];
+  a2=CLIMB_F(cos)(a2);
+  a1=(a1*a2);
+  a1=(-a1);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f48(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_flight_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_flight_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_flight_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_flight_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_far_wall_in_flight_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_far_wall_in_flight_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_hinge_touches_far_wall_in_flight_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_far_wall_in_flight_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_far_wall_in_flight_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_flight_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_flight_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_hinge_touches_far_wall_in_stance_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[1][2];
+  a2=arg[0][2];
+  a2=CLIMB_F(cos)(a2);
+  a1=(a1*a2);
+  a1=(-a1);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f49(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_stance_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_stance_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_stance_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_stance_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_far_wall_in_stance_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_far_wall_in_stance_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_hinge_touches_far_wall_in_stance_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_far_wall_in_stance_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_far_wall_in_stance_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_stance_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_stance_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[1][2];
+  a2=arg[0][2];
+  a2=CLIMB_F(cos)(a2);
+  a1=(a1*a2);
+  a1=(-a1);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f50(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[1][2];
+  a2=arg[0][2];
+  a2=CLIMB_F(cos)(a2);
+  a1=(a1*a2);
+  a1=(-a1);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f51(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[1][2];
+  a2=arg[0][2];
+  a2=CLIMB_F(cos)(a2);
+  a1=(a1*a2);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f52(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[1][2];
+  a2=arg[0][2];
+  a2=CLIMB_F(cos)(a2);
+  a1=(a1*a2);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f53(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[1][2];
+  a2=arg[0][2];
+  a2=CLIMB_F(cos)(a2);
+  a1=(a1*a2);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f54(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[1][2];
+  a2=arg[0][2];
+  a2=CLIMB_F(cos)(a2);
+  a1=(a1*a2);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f55(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -13276,7 +15408,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f56(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_alloc_mem(void) {
@@ -13362,8 +15494,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_e_reset_impact:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13463,7 +15595,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f57(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_alloc_mem(void) {
@@ -13549,8 +15681,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_reset_impact_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13739,7 +15871,7 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
+  return casadi_f58(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_alloc_mem(void) {
@@ -13825,8 +15957,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_e_guard_impact_pulls_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_impact_pulls_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -13845,7 +15977,7 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f59(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac_alloc_mem(void) {
@@ -13931,8 +16063,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_e_guard_impact_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_impact_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -13951,7 +16083,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f60(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac_alloc_mem(void) {
@@ -14037,8 +16169,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_e_reset_impact_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact_slip_neg:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14272,7 +16404,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f61(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_alloc_mem(void) {
@@ -14358,8 +16490,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_reset_impact_slip_neg_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact_slip_neg_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15313,7 +17445,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f46(arg, res, iw, w, mem);
+  return casadi_f62(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac_alloc_mem(void) {
@@ -15399,8 +17531,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_e_guard_impact_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_impact_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -15419,7 +17551,7 @@ static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f47(arg, res, iw, w, mem);
+  return casadi_f63(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac_alloc_mem(void) {
@@ -15505,8 +17637,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_e_reset_impact_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact_slip_pos:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15740,7 +17872,7 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f48(arg, res, iw, w, mem);
+  return casadi_f64(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_alloc_mem(void) {
@@ -15826,8 +17958,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_reset_impact_slip_pos_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact_slip_pos_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16781,7 +18913,7 @@ static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f49(arg, res, iw, w, mem);
+  return casadi_f65(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac_alloc_mem(void) {
@@ -16867,8 +18999,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_e_guard_motor_phase_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_motor_phase_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16887,7 +19019,7 @@ static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f50(arg, res, iw, w, mem);
+  return casadi_f66(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_alloc_mem(void) {
@@ -16973,8 +19105,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_reset_motor_phase:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16997,7 +19129,7 @@ static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f51(arg, res, iw, w, mem);
+  return casadi_f67(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_alloc_mem(void) {
@@ -17083,8 +19215,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17145,7 +19277,7 @@ static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f52(arg, res, iw, w, mem);
+  return casadi_f68(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_alloc_mem(void) {
@@ -17231,8 +19363,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_guard_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_motor_phase_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17251,7 +19383,7 @@ static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f53(arg, res, iw, w, mem);
+  return casadi_f69(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -17337,8 +19469,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac_work_bytes
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase_stance_slip_neg:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17361,7 +19493,7 @@ static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f54(arg, res, iw, w, mem);
+  return casadi_f70(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_alloc_mem(void) {
@@ -17447,8 +19579,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase_stance_slip_neg_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17509,7 +19641,7 @@ static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f55(arg, res, iw, w, mem);
+  return casadi_f71(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -17595,8 +19727,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac_work_bytes
   return 0;
 }
 
-/* dsac_e_guard_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_motor_phase_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17615,7 +19747,7 @@ static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f56(arg, res, iw, w, mem);
+  return casadi_f72(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -17701,8 +19833,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac_work_bytes
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase_stance_slip_pos:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17725,7 +19857,7 @@ static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f57(arg, res, iw, w, mem);
+  return casadi_f73(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_alloc_mem(void) {
@@ -17811,8 +19943,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase_stance_slip_pos_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17873,7 +20005,7 @@ static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f58(arg, res, iw, w, mem);
+  return casadi_f74(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -17959,8 +20091,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac_work_bytes
   return 0;
 }
 
-/* dsac_e_guard_release_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_release_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18163,7 +20295,7 @@ static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f59(arg, res, iw, w, mem);
+  return casadi_f75(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_alloc_mem(void) {
@@ -18249,8 +20381,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_reset_release:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18273,7 +20405,7 @@ static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f60(arg, res, iw, w, mem);
+  return casadi_f76(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_alloc_mem(void) {
@@ -18359,8 +20491,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_reset_release_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -18421,7 +20553,7 @@ static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f61(arg, res, iw, w, mem);
+  return casadi_f77(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_alloc_mem(void) {
@@ -18507,8 +20639,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_guard_release_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_release_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19194,7 +21326,7 @@ static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f62(arg, res, iw, w, mem);
+  return casadi_f78(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -19280,8 +21412,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_reset_release_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release_stance_slip_neg:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19507,7 +21639,7 @@ static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f63(arg, res, iw, w, mem);
+  return casadi_f79(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_alloc_mem(void) {
@@ -19593,8 +21725,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_work_bytes(casadi_
   return 0;
 }
 
-/* dsac_e_reset_release_stance_slip_neg_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release_stance_slip_neg_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20535,7 +22667,7 @@ static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f64(arg, res, iw, w, mem);
+  return casadi_f80(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -20621,8 +22753,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_guard_release_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_release_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21308,7 +23440,7 @@ static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f65(arg, res, iw, w, mem);
+  return casadi_f81(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -21394,8 +23526,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_reset_release_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release_stance_slip_pos:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21621,7 +23753,7 @@ static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f66(arg, res, iw, w, mem);
+  return casadi_f82(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_alloc_mem(void) {
@@ -21707,8 +23839,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_work_bytes(casadi_
   return 0;
 }
 
-/* dsac_e_reset_release_stance_slip_pos_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release_stance_slip_pos_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22649,7 +24781,7 @@ static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f67(arg, res, iw, w, mem);
+  return casadi_f83(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -22735,8 +24867,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_begins_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_begins_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22988,7 +25120,7 @@ static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f68(arg, res, iw, w, mem);
+  return casadi_f84(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -23074,8 +25206,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_begins:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_begins:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23098,7 +25230,7 @@ static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f69(arg, res, iw, w, mem);
+  return casadi_f85(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_alloc_mem(void) {
@@ -23184,8 +25316,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_begins_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_begins_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23246,7 +25378,7 @@ static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f70(arg, res, iw, w, mem);
+  return casadi_f86(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -23332,8 +25464,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_painleve_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_painleve_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23585,7 +25717,7 @@ static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f71(arg, res, iw, w, mem);
+  return casadi_f87(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_alloc_mem(void) {
@@ -23671,8 +25803,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_reverses_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_reverses_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23691,7 +25823,7 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f72(arg, res, iw, w, mem);
+  return casadi_f88(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -23777,8 +25909,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_reverses:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23801,7 +25933,7 @@ static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f73(arg, res, iw, w, mem);
+  return casadi_f89(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_alloc_mem(void) {
@@ -23887,8 +26019,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_work_bytes(casadi
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_reverses_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_reverses_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23949,7 +26081,7 @@ static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f74(arg, res, iw, w, mem);
+  return casadi_f90(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -24035,8 +26167,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_sticks_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_sticks_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24055,7 +26187,7 @@ static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f75(arg, res, iw, w, mem);
+  return casadi_f91(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -24141,8 +26273,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_sticks:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24165,7 +26297,7 @@ static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f76(arg, res, iw, w, mem);
+  return casadi_f92(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_alloc_mem(void) {
@@ -24251,8 +26383,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_sticks_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_sticks_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24313,7 +26445,7 @@ static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f77(arg, res, iw, w, mem);
+  return casadi_f93(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -24399,8 +26531,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24419,7 +26551,7 @@ static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f78(arg, res, iw, w, mem);
+  return casadi_f94(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
@@ -24505,8 +26637,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_w
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_begins_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_begins_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24758,7 +26890,7 @@ static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f79(arg, res, iw, w, mem);
+  return casadi_f95(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -24844,8 +26976,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_begins:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_begins:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24868,7 +27000,7 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f80(arg, res, iw, w, mem);
+  return casadi_f96(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_alloc_mem(void) {
@@ -24954,8 +27086,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_begins_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_begins_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -25016,7 +27148,7 @@ static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f81(arg, res, iw, w, mem);
+  return casadi_f97(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -25102,8 +27234,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_painleve_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_painleve_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25355,7 +27487,7 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f82(arg, res, iw, w, mem);
+  return casadi_f98(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_alloc_mem(void) {
@@ -25441,8 +27573,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_reverses_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_reverses_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -25461,7 +27593,7 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f83(arg, res, iw, w, mem);
+  return casadi_f99(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -25547,8 +27679,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_reverses:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25571,7 +27703,7 @@ static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f84(arg, res, iw, w, mem);
+  return casadi_f100(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_alloc_mem(void) {
@@ -25657,8 +27789,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_work_bytes(casadi
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_reverses_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_reverses_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -25719,7 +27851,7 @@ static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f85(arg, res, iw, w, mem);
+  return casadi_f101(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -25805,8 +27937,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_sticks_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_sticks_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -25825,7 +27957,7 @@ static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f86(arg, res, iw, w, mem);
+  return casadi_f102(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -25911,8 +28043,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_sticks:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25935,7 +28067,7 @@ static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f87(arg, res, iw, w, mem);
+  return casadi_f103(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_alloc_mem(void) {
@@ -26021,8 +28153,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_sticks_jac:(x[7],p[12])->(dR_dx[7x7]) */
-static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_sticks_jac:(x[7],p[13])->(dR_dx[7x7]) */
+static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -26083,7 +28215,7 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f88(arg, res, iw, w, mem);
+  return casadi_f104(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -26169,8 +28301,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7]) */
-static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[13])->(dg_dx[1x7]) */
+static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -26189,7 +28321,7 @@ static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f89(arg, res, iw, w, mem);
+  return casadi_f105(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
@@ -26275,8 +28407,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_w
   return 0;
 }
 
-/* dsac_e_section_release_to:(s[3],p[12])->(x[7],dx_ds[7x3]) */
-static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_to:(s[3],p[13])->(x[7],dx_ds[7x3]) */
+static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26320,7 +28452,7 @@ static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f90(arg, res, iw, w, mem);
+  return casadi_f106(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_alloc_mem(void) {
@@ -26408,8 +28540,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_e_section_release_from:(x[7],p[12])->(s[3],ds_dx[3x7]) */
-static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_from:(x[7],p[13])->(s[3],ds_dx[3x7]) */
+static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26447,7 +28579,7 @@ static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f91(arg, res, iw, w, mem);
+  return casadi_f107(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_alloc_mem(void) {
@@ -26535,8 +28667,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_e_section_release_sliding_to:(s[4],p[12])->(x[7],dx_ds[7x4]) */
-static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_sliding_to:(s[4],p[13])->(x[7],dx_ds[7x4]) */
+static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26588,7 +28720,7 @@ static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f92(arg, res, iw, w, mem);
+  return casadi_f108(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_alloc_mem(void) {
@@ -26676,8 +28808,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_e_section_release_sliding_from:(x[7],p[12])->(s[4],ds_dx[4x7]) */
-static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_sliding_from:(x[7],p[13])->(s[4],ds_dx[4x7]) */
+static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26724,7 +28856,7 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f93(arg, res, iw, w, mem);
+  return casadi_f109(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_alloc_mem(void) {
@@ -26812,8 +28944,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_section_phase_to:(s[2],p[12])->(x[7],dx_ds[7x2]) */
-static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_phase_to:(s[2],p[13])->(x[7],dx_ds[7x2]) */
+static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26850,7 +28982,7 @@ static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f94(arg, res, iw, w, mem);
+  return casadi_f110(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_alloc_mem(void) {
@@ -26938,8 +29070,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_e_section_phase_from:(x[7],p[12])->(s[2],ds_dx[2x7]) */
-static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_phase_from:(x[7],p[13])->(s[2],ds_dx[2x7]) */
+static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26968,7 +29100,7 @@ static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f95(arg, res, iw, w, mem);
+  return casadi_f111(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from_alloc_mem(void) {

@@ -82,11 +82,59 @@ extern "C" {
 #define casadi_f143 CASADI_PREFIX(f143)
 #define casadi_f144 CASADI_PREFIX(f144)
 #define casadi_f145 CASADI_PREFIX(f145)
+#define casadi_f146 CASADI_PREFIX(f146)
+#define casadi_f147 CASADI_PREFIX(f147)
+#define casadi_f148 CASADI_PREFIX(f148)
+#define casadi_f149 CASADI_PREFIX(f149)
 #define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f150 CASADI_PREFIX(f150)
+#define casadi_f151 CASADI_PREFIX(f151)
+#define casadi_f152 CASADI_PREFIX(f152)
+#define casadi_f153 CASADI_PREFIX(f153)
+#define casadi_f154 CASADI_PREFIX(f154)
+#define casadi_f155 CASADI_PREFIX(f155)
+#define casadi_f156 CASADI_PREFIX(f156)
+#define casadi_f157 CASADI_PREFIX(f157)
+#define casadi_f158 CASADI_PREFIX(f158)
+#define casadi_f159 CASADI_PREFIX(f159)
 #define casadi_f16 CASADI_PREFIX(f16)
+#define casadi_f160 CASADI_PREFIX(f160)
+#define casadi_f161 CASADI_PREFIX(f161)
+#define casadi_f162 CASADI_PREFIX(f162)
+#define casadi_f163 CASADI_PREFIX(f163)
+#define casadi_f164 CASADI_PREFIX(f164)
+#define casadi_f165 CASADI_PREFIX(f165)
+#define casadi_f166 CASADI_PREFIX(f166)
+#define casadi_f167 CASADI_PREFIX(f167)
+#define casadi_f168 CASADI_PREFIX(f168)
+#define casadi_f169 CASADI_PREFIX(f169)
 #define casadi_f17 CASADI_PREFIX(f17)
+#define casadi_f170 CASADI_PREFIX(f170)
+#define casadi_f171 CASADI_PREFIX(f171)
+#define casadi_f172 CASADI_PREFIX(f172)
+#define casadi_f173 CASADI_PREFIX(f173)
+#define casadi_f174 CASADI_PREFIX(f174)
+#define casadi_f175 CASADI_PREFIX(f175)
+#define casadi_f176 CASADI_PREFIX(f176)
+#define casadi_f177 CASADI_PREFIX(f177)
+#define casadi_f178 CASADI_PREFIX(f178)
+#define casadi_f179 CASADI_PREFIX(f179)
 #define casadi_f18 CASADI_PREFIX(f18)
+#define casadi_f180 CASADI_PREFIX(f180)
+#define casadi_f181 CASADI_PREFIX(f181)
+#define casadi_f182 CASADI_PREFIX(f182)
+#define casadi_f183 CASADI_PREFIX(f183)
+#define casadi_f184 CASADI_PREFIX(f184)
+#define casadi_f185 CASADI_PREFIX(f185)
+#define casadi_f186 CASADI_PREFIX(f186)
+#define casadi_f187 CASADI_PREFIX(f187)
+#define casadi_f188 CASADI_PREFIX(f188)
+#define casadi_f189 CASADI_PREFIX(f189)
 #define casadi_f19 CASADI_PREFIX(f19)
+#define casadi_f190 CASADI_PREFIX(f190)
+#define casadi_f191 CASADI_PREFIX(f191)
+#define casadi_f192 CASADI_PREFIX(f192)
+#define casadi_f193 CASADI_PREFIX(f193)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f21 CASADI_PREFIX(f21)
@@ -186,6 +234,8 @@ extern "C" {
 #define casadi_s15 CASADI_PREFIX(s15)
 #define casadi_s16 CASADI_PREFIX(s16)
 #define casadi_s17 CASADI_PREFIX(s17)
+#define casadi_s18 CASADI_PREFIX(s18)
+#define casadi_s19 CASADI_PREFIX(s19)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -222,44 +272,50 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #endif
 }
 
-static const casadi_int casadi_s0[3] = {12, 1, 1};
+static const casadi_int casadi_s0[3] = {13, 1, 1};
 static const casadi_int casadi_s1[3] = {7, 1, 1};
 static const casadi_int casadi_s2[3] = {6, 1, 1};
 static const casadi_int casadi_s3[3] = {3, 1, 1};
 static const casadi_int casadi_s4[3] = {8, 1, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
-static const casadi_int casadi_s6[3] = {3, 3, 1};
-static const casadi_int casadi_s7[3] = {9, 1, 1};
-static const casadi_int casadi_s8[11] = 
+static const casadi_int casadi_s6[3] = {12, 1, 1};
+static const casadi_int casadi_s7[3] = {3, 3, 1};
+static const casadi_int casadi_s8[3] = {10, 1, 1};
+static const casadi_int casadi_s9[13] = 
+  {1, 7, 0, 1, 1, 2, 2, 2,
+  2, 3, 0, 0, 0};
+static const casadi_int casadi_s10[11] = 
   {1, 7, 0, 1, 1, 1, 1, 1,
   1, 1, 0};
-static const casadi_int casadi_s9[3] = {2, 1, 1};
-static const casadi_int casadi_s10[11] = 
+static const casadi_int casadi_s11[12] = 
+  {1, 7, 0, 1, 1, 2, 2, 2,
+  2, 2, 0, 0};
+static const casadi_int casadi_s12[3] = {2, 1, 1};
+static const casadi_int casadi_s13[11] = 
   {1, 7, 0, 0, 0, 0, 0, 0,
   0, 1, 0};
-static const casadi_int casadi_s11[13] = 
+static const casadi_int casadi_s14[13] = 
   {1, 7, 0, 0, 0, 1, 1, 1,
   2, 3, 0, 0, 0};
-static const casadi_int casadi_s12[11] = 
+static const casadi_int casadi_s15[11] = 
   {1, 7, 0, 0, 0, 0, 0, 1,
   1, 1, 0};
-static const casadi_int casadi_s13[19] = 
+static const casadi_int casadi_s16[19] = 
   {7, 7, 0, 1, 2, 4, 5, 6,
   7, 9, 0, 1, 2, 5, 5, 5,
   5, 5, 6};
-static const casadi_int casadi_s14[29] = 
+static const casadi_int casadi_s17[29] = 
   {7, 7, 0, 1, 2, 6, 9, 12,
   15, 19, 0, 1, 2, 3, 4, 5,
   3, 4, 5, 3, 4, 5, 3, 4,
   5, 3, 4, 5, 6};
-static const casadi_int casadi_s15[17] = 
+static const casadi_int casadi_s18[17] = 
   {7, 7, 0, 1, 2, 3, 4, 5,
   6, 7, 0, 1, 2, 3, 4, 5,
   6};
-static const casadi_int casadi_s16[3] = {4, 1, 1};
-static const casadi_int casadi_s17[3] = {10, 1, 1};
+static const casadi_int casadi_s19[3] = {4, 1, 1};
 
-/* dsac_drawing_geometry:(p[12])->(geometry[7]) */
+/* dsac_drawing_geometry:(p[13])->(geometry[7]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -378,7 +434,7 @@ CASADI_SYMBOL_EXPORT int dsac_drawing_geometry_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_flight_base:(x[7],p[12])->(base[6]) */
+/* dsac_flight_base:(x[7],p[13])->(base[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -486,7 +542,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_base_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_flight_bias:(x[7],p[12])->(h[3]) */
+/* dsac_flight_bias:(x[7],p[13])->(h[3]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -708,7 +764,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_bias_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_flight_drawing:(x[7],p[12])->(points[8]) */
+/* dsac_flight_drawing:(x[7],p[13])->(points[8]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -841,7 +897,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_drawing_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_flight_energy:(x[7],p[12])->(E) */
+/* dsac_flight_energy:(x[7],p[13])->(E) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1088,7 +1144,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_energy_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_flight_kinematics:(x[7],p[12])->(bodies[12]) */
+/* dsac_flight_kinematics:(x[7],p[13])->(bodies[12]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1230,7 +1286,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_kinematics_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1251,7 +1307,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_kinematics_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_flight_mass_matrix:(x[7],p[12])->(M[3x3]) */
+/* dsac_flight_mass_matrix:(x[7],p[13])->(M[3x3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1385,7 +1441,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_mass_matrix_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -1406,7 +1462,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_mass_matrix_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_flight_max_duration:(p[12])->(T_max) */
+/* dsac_flight_max_duration:(p[13])->(T_max) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1504,7 +1560,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_max_duration_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_flight_motor:(x[7],p[12])->(torque,power) */
+/* dsac_flight_motor:(x[7],p[13])->(torque,power) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1814,7 +1870,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_motor_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_flight_rhs:(x[7],p[12])->(xdot[7]) */
+/* dsac_flight_rhs:(x[7],p[13])->(xdot[7]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2105,7 +2161,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_rhs_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_flight_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7]) */
+/* dsac_flight_rhs_nd:(xhat[7],groups[10])->(xhat_dot[7]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2400,7 +2456,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_flight_rhs_nd_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -2428,7 +2484,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_rhs_nd_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_flight_state_scale:(p[12])->(scale[7]) */
+/* dsac_flight_state_scale:(p[13])->(scale[7]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2533,7 +2589,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_state_scale_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_groups_to_params:(groups[9],p[12])->(p_new[12]) */
+/* dsac_groups_to_params:(groups[10],p[13])->(p_new[13]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2579,6 +2635,8 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][10]=a2;
   a2=arg[0]? arg[0][8] : 0;
   if (res[0]!=0) res[0][11]=a2;
+  a2=arg[0]? arg[0][9] : 0;
+  if (res[0]!=0) res[0][12]=a2;
   return 0;
 }
 
@@ -2640,7 +2698,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_groups_to_params_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_groups_to_params_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -2669,8 +2727,2652 @@ CASADI_SYMBOL_EXPORT int dsac_groups_to_params_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_guard_fall_back:(x[7],p[12])->(g) */
+/* dsac_guard_body_touches_far_wall_in_flight:(x[7],p[13])->(g) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f13(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_flight_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_flight_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f14(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_flight_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_flight_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=arg[1]? arg[1][10] : 0;
+  a2=arg[0]? arg[0][6] : 0;
+  a3=sin(a2);
+  a3=(a1*a3);
+  a3=(a0+a3);
+  a3=cos(a3);
+  a4=arg[1]? arg[1][4] : 0;
+  a3=(a3*a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][2] : 0;
+  a0=(a0*a4);
+  a0=(a3-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=cos(a2);
+  a1=(a1*a3);
+  a2=(a2*a1);
+  if (res[0]!=0) res[0][2]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f15(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_flight_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance:(x[7],p[13])->(g) */
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f16(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=arg[1]? arg[1][10] : 0;
+  a2=arg[0]? arg[0][6] : 0;
+  a3=sin(a2);
+  a3=(a1*a3);
+  a3=(a0+a3);
+  a3=cos(a3);
+  a4=arg[1]? arg[1][4] : 0;
+  a3=(a3*a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][2] : 0;
+  a0=(a0*a4);
+  a0=(a3-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=cos(a2);
+  a1=(a1*a3);
+  a2=(a2*a1);
+  if (res[0]!=0) res[0][2]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f18(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_slip_neg:(x[7],p[13])->(g) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f19(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f20(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=arg[1]? arg[1][10] : 0;
+  a2=arg[0]? arg[0][6] : 0;
+  a3=sin(a2);
+  a3=(a1*a3);
+  a3=(a0+a3);
+  a3=cos(a3);
+  a4=arg[1]? arg[1][4] : 0;
+  a3=(a3*a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][2] : 0;
+  a0=(a0*a4);
+  a0=(a3-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=cos(a2);
+  a1=(a1*a3);
+  a2=(a2*a1);
+  if (res[0]!=0) res[0][2]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f21(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_slip_pos:(x[7],p[13])->(g) */
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f22(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f23(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=arg[1]? arg[1][10] : 0;
+  a2=arg[0]? arg[0][6] : 0;
+  a3=sin(a2);
+  a3=(a1*a3);
+  a3=(a0+a3);
+  a3=cos(a3);
+  a4=arg[1]? arg[1][4] : 0;
+  a3=(a3*a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][2] : 0;
+  a0=(a0*a4);
+  a0=(a3-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=cos(a2);
+  a1=(a1*a3);
+  a2=(a2*a1);
+  if (res[0]!=0) res[0][2]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f24(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_flight:(x[7],p[13])->(g) */
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f25(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_flight_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f26(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_flight_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=cos(a0);
+  a2=arg[1]? arg[1][2] : 0;
+  a1=(a1*a2);
+  a2=arg[1]? arg[1][10] : 0;
+  a3=arg[0]? arg[0][6] : 0;
+  a4=sin(a3);
+  a4=(a2*a4);
+  a0=(a0+a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][4] : 0;
+  a0=(a0*a4);
+  a1=(a1-a0);
+  if (res[0]!=0) res[0][1]=a1;
+  a3=cos(a3);
+  a2=(a2*a0);
+  a3=(a3*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f27(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance:(x[7],p[13])->(g) */
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f28(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f29(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=cos(a0);
+  a2=arg[1]? arg[1][2] : 0;
+  a1=(a1*a2);
+  a2=arg[1]? arg[1][10] : 0;
+  a3=arg[0]? arg[0][6] : 0;
+  a4=sin(a3);
+  a4=(a2*a4);
+  a0=(a0+a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][4] : 0;
+  a0=(a0*a4);
+  a1=(a1-a0);
+  if (res[0]!=0) res[0][1]=a1;
+  a3=cos(a3);
+  a2=(a2*a0);
+  a3=(a3*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f30(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg:(x[7],p[13])->(g) */
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f31(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f32(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=cos(a0);
+  a2=arg[1]? arg[1][2] : 0;
+  a1=(a1*a2);
+  a2=arg[1]? arg[1][10] : 0;
+  a3=arg[0]? arg[0][6] : 0;
+  a4=sin(a3);
+  a4=(a2*a4);
+  a0=(a0+a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][4] : 0;
+  a0=(a0*a4);
+  a1=(a1-a0);
+  if (res[0]!=0) res[0][1]=a1;
+  a3=cos(a3);
+  a2=(a2*a0);
+  a3=(a3*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f33(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos:(x[7],p[13])->(g) */
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f34(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f35(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=cos(a0);
+  a2=arg[1]? arg[1][2] : 0;
+  a1=(a1*a2);
+  a2=arg[1]? arg[1][10] : 0;
+  a3=arg[0]? arg[0][6] : 0;
+  a4=sin(a3);
+  a4=(a2*a4);
+  a0=(a0+a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][4] : 0;
+  a0=(a0*a4);
+  a1=(a1-a0);
+  if (res[0]!=0) res[0][1]=a1;
+  a3=cos(a3);
+  a2=(a2*a0);
+  a3=(a3*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f36(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_fall_back:(x[7],p[13])->(g) */
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2684,7 +5386,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_alloc_mem(void) {
@@ -2770,8 +5472,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_guard_fall_back_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_fall_back_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2783,7 +5485,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac_alloc_mem(void) {
@@ -2848,7 +5550,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_jac_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2869,8 +5571,2476 @@ CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_guard_impact:(x[7],p[12])->(g) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_flight:(x[7],p[13])->(g) */
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f39(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_flight_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_flight_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f40(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_flight_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_flight_jac:(x[7],p[13])->(dg_dx[1x7,2nz]) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f41(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_flight_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance:(x[7],p[13])->(g) */
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f42(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f43(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_jac:(x[7],p[13])->(dg_dx[1x7,2nz]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f44(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg:(x[7],p[13])->(g) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f45(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f46(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,2nz]) */
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f47(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos:(x[7],p[13])->(g) */
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f48(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f49(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,2nz]) */
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f50(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_flight:(x[7],p[13])->(g) */
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f51(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f52(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac:(x[7],p[13])->(dg_dx[1x7,2nz]) */
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f53(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance:(x[7],p[13])->(g) */
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f54(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f55(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac:(x[7],p[13])->(dg_dx[1x7,2nz]) */
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f56(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg:(x[7],p[13])->(g) */
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f57(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f58(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,2nz]) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f59(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos:(x[7],p[13])->(g) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f60(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f61(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,2nz]) */
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f62(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact:(x[7],p[13])->(g) */
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2883,7 +8053,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f63(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_alloc_mem(void) {
@@ -2969,8 +8139,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_guard_impact_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3053,7 +8223,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f64(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled_alloc_mem(void) {
@@ -3118,7 +8288,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_enabled_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -3139,8 +8309,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_guard_impact_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3152,7 +8322,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f65(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac_alloc_mem(void) {
@@ -3217,7 +8387,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_jac_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3238,8 +8408,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_guard_impact_pulls:(x[7],p[12])->(g) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_pulls:(x[7],p[13])->(g) */
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3252,7 +8422,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f66(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_alloc_mem(void) {
@@ -3338,8 +8508,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_guard_impact_pulls_enabled:(x[7],p[12])->(conditions) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_pulls_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3413,7 +8583,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f67(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled_alloc_mem(void) {
@@ -3499,8 +8669,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_guard_impact_pulls_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_pulls_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3512,7 +8682,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f68(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac_alloc_mem(void) {
@@ -3577,7 +8747,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_jac_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3598,8 +8768,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_guard_impact_slip_neg:(x[7],p[12])->(g) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_neg:(x[7],p[13])->(g) */
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3612,7 +8782,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f69(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_alloc_mem(void) {
@@ -3698,8 +8868,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_impact_slip_neg_enabled:(x[7],p[12])->(conditions) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_neg_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3781,7 +8951,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f70(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled_alloc_mem(void) {
@@ -3867,8 +9037,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_impact_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3880,7 +9050,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f71(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac_alloc_mem(void) {
@@ -3945,7 +9115,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3966,8 +9136,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_guard_impact_slip_pos:(x[7],p[12])->(g) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_pos:(x[7],p[13])->(g) */
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3980,7 +9150,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f72(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_alloc_mem(void) {
@@ -4066,8 +9236,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_impact_slip_pos_enabled:(x[7],p[12])->(conditions) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_pos_enabled:(x[7],p[13])->(conditions) */
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4148,7 +9318,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f73(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled_alloc_mem(void) {
@@ -4234,8 +9404,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_impact_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -4247,7 +9417,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f74(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac_alloc_mem(void) {
@@ -4312,7 +9482,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -4333,8 +9503,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_guard_motor_phase:(x[7],p[12])->(g) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase:(x[7],p[13])->(g) */
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4346,7 +9516,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f75(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_alloc_mem(void) {
@@ -4432,8 +9602,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_guard_motor_phase_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4445,7 +9615,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f76(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac_alloc_mem(void) {
@@ -4510,7 +9680,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -4531,8 +9701,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_neg:(x[7],p[12])->(g) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_neg:(x[7],p[13])->(g) */
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4544,7 +9714,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f77(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_alloc_mem(void) {
@@ -4630,8 +9800,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4643,7 +9813,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f78(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -4708,7 +9878,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_neg_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -4729,8 +9899,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_pos:(x[7],p[12])->(g) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_pos:(x[7],p[13])->(g) */
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4742,7 +9912,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f79(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_alloc_mem(void) {
@@ -4828,8 +9998,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4841,7 +10011,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f80(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -4906,7 +10076,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_pos_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -4927,8 +10097,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_release:(x[7],p[12])->(g) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release:(x[7],p[13])->(g) */
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5062,7 +10232,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f81(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_alloc_mem(void) {
@@ -5148,8 +10318,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_guard_release_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5344,7 +10514,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f82(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_jac_alloc_mem(void) {
@@ -5409,7 +10579,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_jac_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -5430,8 +10600,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_jac_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_neg:(x[7],p[12])->(g) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_neg:(x[7],p[13])->(g) */
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5721,7 +10891,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f83(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_alloc_mem(void) {
@@ -5807,8 +10977,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_neg_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6486,7 +11656,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f84(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -6551,7 +11721,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_neg_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -6572,8 +11742,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_pos:(x[7],p[12])->(g) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_pos:(x[7],p[13])->(g) */
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6863,7 +12033,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f85(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_alloc_mem(void) {
@@ -6949,8 +12119,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_pos_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7628,7 +12798,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f86(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -7693,7 +12863,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_pos_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -7714,8 +12884,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins:(x[7],p[12])->(g) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_begins:(x[7],p[13])->(g) */
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7881,7 +13051,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f87(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_alloc_mem(void) {
@@ -7967,8 +13137,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_begins_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8041,7 +13211,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f88(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_alloc_mem(void) {
@@ -8106,7 +13276,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -8127,8 +13297,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_begins_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8372,7 +13542,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f89(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -8437,7 +13607,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -8458,8 +13628,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve:(x[7],p[12])->(g) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve:(x[7],p[13])->(g) */
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8625,7 +13795,7 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
+  return casadi_f90(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_alloc_mem(void) {
@@ -8711,8 +13881,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8786,7 +13956,7 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f91(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_alloc_mem(void) {
@@ -8851,7 +14021,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -8872,8 +14042,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9117,7 +14287,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f92(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_alloc_mem(void) {
@@ -9182,7 +14352,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -9203,8 +14373,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses:(x[7],p[12])->(g) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_reverses:(x[7],p[13])->(g) */
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9215,7 +14385,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f93(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_alloc_mem(void) {
@@ -9301,8 +14471,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_reverses_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9594,7 +14764,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f46(arg, res, iw, w, mem);
+  return casadi_f94(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_alloc_mem(void) {
@@ -9659,7 +14829,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -9680,8 +14850,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_reverses_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -9693,7 +14863,7 @@ static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f47(arg, res, iw, w, mem);
+  return casadi_f95(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -9758,7 +14928,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -9779,8 +14949,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_sticks:(x[7],p[12])->(g) */
-static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_sticks:(x[7],p[13])->(g) */
+static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9791,7 +14961,7 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f48(arg, res, iw, w, mem);
+  return casadi_f96(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_alloc_mem(void) {
@@ -9877,8 +15047,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_sticks_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_sticks_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10047,7 +15217,7 @@ static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f49(arg, res, iw, w, mem);
+  return casadi_f97(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_alloc_mem(void) {
@@ -10112,7 +15282,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -10133,8 +15303,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_sticks_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_sticks_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -10146,7 +15316,7 @@ static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f50(arg, res, iw, w, mem);
+  return casadi_f98(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -10211,7 +15381,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -10232,8 +15402,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_stops_inconsistently:(x[7],p[12])->(g) */
-static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_stops_inconsistently:(x[7],p[13])->(g) */
+static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10244,7 +15414,7 @@ static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f51(arg, res, iw, w, mem);
+  return casadi_f99(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_alloc_mem(void) {
@@ -10330,8 +15500,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_work_by
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_stops_inconsistently_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_stops_inconsistently_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10635,7 +15805,7 @@ static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f52(arg, res, iw, w, mem);
+  return casadi_f100(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled_alloc_mem(void) {
@@ -10700,7 +15870,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -10721,8 +15891,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -10734,7 +15904,7 @@ static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f53(arg, res, iw, w, mem);
+  return casadi_f101(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
@@ -10799,7 +15969,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -10820,8 +15990,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_wor
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins:(x[7],p[12])->(g) */
-static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins:(x[7],p[13])->(g) */
+static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10987,7 +16157,7 @@ static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f54(arg, res, iw, w, mem);
+  return casadi_f102(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_alloc_mem(void) {
@@ -11073,8 +16243,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11147,7 +16317,7 @@ static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f55(arg, res, iw, w, mem);
+  return casadi_f103(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_alloc_mem(void) {
@@ -11212,7 +16382,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -11233,8 +16403,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
-static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11478,7 +16648,7 @@ static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f56(arg, res, iw, w, mem);
+  return casadi_f104(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -11543,7 +16713,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -11564,8 +16734,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve:(x[7],p[12])->(g) */
-static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve:(x[7],p[13])->(g) */
+static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11731,7 +16901,7 @@ static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f57(arg, res, iw, w, mem);
+  return casadi_f105(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_alloc_mem(void) {
@@ -11817,8 +16987,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11892,7 +17062,7 @@ static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f58(arg, res, iw, w, mem);
+  return casadi_f106(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_alloc_mem(void) {
@@ -11957,7 +17127,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -11978,8 +17148,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_jac:(x[7],p[12])->(dg_dx[1x7,3nz]) */
-static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
+static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12223,7 +17393,7 @@ static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f59(arg, res, iw, w, mem);
+  return casadi_f107(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_alloc_mem(void) {
@@ -12288,7 +17458,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -12309,8 +17479,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses:(x[7],p[12])->(g) */
-static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_reverses:(x[7],p[13])->(g) */
+static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12321,7 +17491,7 @@ static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f60(arg, res, iw, w, mem);
+  return casadi_f108(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_alloc_mem(void) {
@@ -12407,8 +17577,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_reverses_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12701,7 +17871,7 @@ static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f61(arg, res, iw, w, mem);
+  return casadi_f109(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_alloc_mem(void) {
@@ -12766,7 +17936,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -12787,8 +17957,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_reverses_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -12800,7 +17970,7 @@ static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f62(arg, res, iw, w, mem);
+  return casadi_f110(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -12865,7 +18035,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -12886,8 +18056,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_sticks:(x[7],p[12])->(g) */
-static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_sticks:(x[7],p[13])->(g) */
+static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12898,7 +18068,7 @@ static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f63(arg, res, iw, w, mem);
+  return casadi_f111(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_alloc_mem(void) {
@@ -12984,8 +18154,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_sticks_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_sticks_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13154,7 +18324,7 @@ static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f64(arg, res, iw, w, mem);
+  return casadi_f112(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_alloc_mem(void) {
@@ -13219,7 +18389,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -13240,8 +18410,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_sticks_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_sticks_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -13253,7 +18423,7 @@ static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f65(arg, res, iw, w, mem);
+  return casadi_f113(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -13318,7 +18488,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -13339,8 +18509,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_stops_inconsistently:(x[7],p[12])->(g) */
-static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_stops_inconsistently:(x[7],p[13])->(g) */
+static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13351,7 +18521,7 @@ static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f66(arg, res, iw, w, mem);
+  return casadi_f114(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_alloc_mem(void) {
@@ -13437,8 +18607,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_work_by
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_stops_inconsistently_enabled:(x[7],p[12])->(conditions[2]) */
-static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_stops_inconsistently_enabled:(x[7],p[13])->(conditions[2]) */
+static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13743,7 +18913,7 @@ static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f67(arg, res, iw, w, mem);
+  return casadi_f115(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled_alloc_mem(void) {
@@ -13808,7 +18978,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -13829,8 +18999,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[12])->(dg_dx[1x7,1nz]) */
-static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
+static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -13842,7 +19012,7 @@ static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f68(arg, res, iw, w, mem);
+  return casadi_f116(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
@@ -13907,7 +19077,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -13928,8 +19098,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_wor
   return 0;
 }
 
-/* dsac_params_to_groups:(p[12])->(groups[9]) */
-static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_params_to_groups:(p[13])->(groups[10]) */
+static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13968,11 +19138,13 @@ static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][7]=a3;
   a3=arg[0]? arg[0][11] : 0;
   if (res[0]!=0) res[0][8]=a3;
+  a3=arg[0]? arg[0][12] : 0;
+  if (res[0]!=0) res[0][9]=a3;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f69(arg, res, iw, w, mem);
+  return casadi_f117(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups_alloc_mem(void) {
@@ -14035,7 +19207,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_params_to_groups_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_params_to_groups_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -14056,8 +19228,8 @@ CASADI_SYMBOL_EXPORT int dsac_params_to_groups_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_reset_impact:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14153,7 +19325,7 @@ static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f70(arg, res, iw, w, mem);
+  return casadi_f118(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_alloc_mem(void) {
@@ -14239,8 +19411,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_reset_impact_jac:(x[7],p[12])->(dxplus_dx[7x7,9nz]) */
-static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_jac:(x[7],p[13])->(dxplus_dx[7x7,9nz]) */
+static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14385,7 +19557,7 @@ static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f71(arg, res, iw, w, mem);
+  return casadi_f119(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_alloc_mem(void) {
@@ -14450,7 +19622,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_jac_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -14471,8 +19643,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_reset_impact_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_neg:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14702,7 +19874,7 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f72(arg, res, iw, w, mem);
+  return casadi_f120(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_alloc_mem(void) {
@@ -14788,8 +19960,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_impact_slip_neg_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_neg_jac:(x[7],p[13])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15708,7 +20880,7 @@ static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f73(arg, res, iw, w, mem);
+  return casadi_f121(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_alloc_mem(void) {
@@ -15773,7 +20945,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -15794,8 +20966,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_reset_impact_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_pos:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16025,7 +21197,7 @@ static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f74(arg, res, iw, w, mem);
+  return casadi_f122(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_alloc_mem(void) {
@@ -16111,8 +21283,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_impact_slip_pos_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_pos_jac:(x[7],p[13])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17031,7 +22203,7 @@ static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f75(arg, res, iw, w, mem);
+  return casadi_f123(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_alloc_mem(void) {
@@ -17096,7 +22268,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -17117,8 +22289,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_reset_motor_phase:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17141,7 +22313,7 @@ static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f76(arg, res, iw, w, mem);
+  return casadi_f124(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_alloc_mem(void) {
@@ -17227,8 +22399,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_reset_motor_phase_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17246,7 +22418,7 @@ static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f77(arg, res, iw, w, mem);
+  return casadi_f125(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_alloc_mem(void) {
@@ -17311,7 +22483,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -17332,8 +22504,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_neg:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17356,7 +22528,7 @@ static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f78(arg, res, iw, w, mem);
+  return casadi_f126(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_alloc_mem(void) {
@@ -17442,8 +22614,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_neg_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_neg_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17461,7 +22633,7 @@ static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f79(arg, res, iw, w, mem);
+  return casadi_f127(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -17526,7 +22698,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_neg_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -17547,8 +22719,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_pos:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17571,7 +22743,7 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f80(arg, res, iw, w, mem);
+  return casadi_f128(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_alloc_mem(void) {
@@ -17657,8 +22829,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_pos_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_pos_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17676,7 +22848,7 @@ static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f81(arg, res, iw, w, mem);
+  return casadi_f129(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -17741,7 +22913,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_pos_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -17762,8 +22934,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_reset_release:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17786,7 +22958,7 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f82(arg, res, iw, w, mem);
+  return casadi_f130(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_alloc_mem(void) {
@@ -17872,8 +23044,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_reset_release_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17891,7 +23063,7 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f83(arg, res, iw, w, mem);
+  return casadi_f131(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_alloc_mem(void) {
@@ -17956,7 +23128,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_jac_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -17977,8 +23149,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_neg:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_neg:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18200,7 +23372,7 @@ static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f84(arg, res, iw, w, mem);
+  return casadi_f132(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_alloc_mem(void) {
@@ -18286,8 +23458,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_neg_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_neg_jac:(x[7],p[13])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19193,7 +24365,7 @@ static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f85(arg, res, iw, w, mem);
+  return casadi_f133(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -19258,7 +24430,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_neg_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -19279,8 +24451,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_pos:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_pos:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19502,7 +24674,7 @@ static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f86(arg, res, iw, w, mem);
+  return casadi_f134(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_alloc_mem(void) {
@@ -19588,8 +24760,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_pos_jac:(x[7],p[12])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_pos_jac:(x[7],p[13])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20495,7 +25667,7 @@ static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f87(arg, res, iw, w, mem);
+  return casadi_f135(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -20560,7 +25732,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_pos_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -20581,8 +25753,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_begins:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_begins:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20605,7 +25777,7 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f88(arg, res, iw, w, mem);
+  return casadi_f136(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_alloc_mem(void) {
@@ -20691,8 +25863,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_begins_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_begins_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -20710,7 +25882,7 @@ static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f89(arg, res, iw, w, mem);
+  return casadi_f137(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -20775,7 +25947,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -20796,8 +25968,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_reverses:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20820,7 +25992,7 @@ static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f90(arg, res, iw, w, mem);
+  return casadi_f138(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_alloc_mem(void) {
@@ -20906,8 +26078,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_reverses_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_reverses_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -20925,7 +26097,7 @@ static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f91(arg, res, iw, w, mem);
+  return casadi_f139(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -20990,7 +26162,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -21011,8 +26183,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_sticks:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21035,7 +26207,7 @@ static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f92(arg, res, iw, w, mem);
+  return casadi_f140(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_alloc_mem(void) {
@@ -21121,8 +26293,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_sticks_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_sticks_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21140,7 +26312,7 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f93(arg, res, iw, w, mem);
+  return casadi_f141(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -21205,7 +26377,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -21226,8 +26398,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_begins:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_begins:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21250,7 +26422,7 @@ static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f94(arg, res, iw, w, mem);
+  return casadi_f142(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_alloc_mem(void) {
@@ -21336,8 +26508,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_begins_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_begins_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21355,7 +26527,7 @@ static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f95(arg, res, iw, w, mem);
+  return casadi_f143(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -21420,7 +26592,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -21441,8 +26613,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_reverses:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_reverses:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21465,7 +26637,7 @@ static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f96(arg, res, iw, w, mem);
+  return casadi_f144(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_alloc_mem(void) {
@@ -21551,8 +26723,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_reverses_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_reverses_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21570,7 +26742,7 @@ static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f97(arg, res, iw, w, mem);
+  return casadi_f145(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -21635,7 +26807,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -21656,8 +26828,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_sticks:(x[7],p[12])->(x_plus[7]) */
-static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_sticks:(x[7],p[13])->(x_plus[7]) */
+static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21680,7 +26852,7 @@ static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f98(arg, res, iw, w, mem);
+  return casadi_f146(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_alloc_mem(void) {
@@ -21766,8 +26938,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_sticks_jac:(x[7],p[12])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_sticks_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21785,7 +26957,7 @@ static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f99(arg, res, iw, w, mem);
+  return casadi_f147(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -21850,7 +27022,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -21871,8 +27043,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_scales:(p[12])->(length_time_mass[3]) */
-static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_scales:(p[13])->(length_time_mass[3]) */
+static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21890,7 +27062,7 @@ static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f100(arg, res, iw, w, mem);
+  return casadi_f148(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales_alloc_mem(void) {
@@ -21974,8 +27146,8 @@ CASADI_SYMBOL_EXPORT int dsac_scales_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* dsac_section_phase_from_state:(x[7],p[12])->(s[2]) */
-static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_from_state:(x[7],p[13])->(s[2]) */
+static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21988,7 +27160,7 @@ static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f101(arg, res, iw, w, mem);
+  return casadi_f149(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_alloc_mem(void) {
@@ -22053,7 +27225,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_from_state_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_from_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -22074,8 +27246,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_section_phase_search_box:(p[12])->(low[2],high[2]) */
-static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_search_box:(p[13])->(low[2],high[2]) */
+static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22095,7 +27267,7 @@ static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f102(arg, res, iw, w, mem);
+  return casadi_f150(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_alloc_mem(void) {
@@ -22159,8 +27331,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_search_box_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_search_box_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s9;
+    case 0: return casadi_s12;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -22181,8 +27353,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_section_phase_to_state:(s[2],p[12])->(x[7]) */
-static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_to_state:(s[2],p[13])->(x[7]) */
+static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22204,7 +27376,7 @@ static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f103(arg, res, iw, w, mem);
+  return casadi_f151(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_alloc_mem(void) {
@@ -22261,7 +27433,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_phase_to_state_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_to_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s12;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -22290,8 +27462,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_section_release_from_state:(x[7],p[12])->(s[3]) */
-static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_from_state:(x[7],p[13])->(s[3]) */
+static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22306,7 +27478,7 @@ static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f104(arg, res, iw, w, mem);
+  return casadi_f152(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_alloc_mem(void) {
@@ -22392,8 +27564,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_section_release_search_box:(p[12])->(low[3],high[3]) */
-static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_search_box:(p[13])->(low[3],high[3]) */
+static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22417,7 +27589,7 @@ static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f105(arg, res, iw, w, mem);
+  return casadi_f153(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_alloc_mem(void) {
@@ -22503,8 +27675,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_section_release_sliding_from_state:(x[7],p[12])->(s[4]) */
-static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_from_state:(x[7],p[13])->(s[4]) */
+static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22521,7 +27693,7 @@ static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f106(arg, res, iw, w, mem);
+  return casadi_f154(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_alloc_mem(void) {
@@ -22586,7 +27758,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_from_state_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_from_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s19;
     default: return 0;
   }
 }
@@ -22607,8 +27779,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_work_bytes(casa
   return 0;
 }
 
-/* dsac_section_release_sliding_search_box:(p[12])->(low[4],high[4]) */
-static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_search_box:(p[13])->(low[4],high[4]) */
+static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22641,7 +27813,7 @@ static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f107(arg, res, iw, w, mem);
+  return casadi_f155(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_alloc_mem(void) {
@@ -22705,8 +27877,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_search_box_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_search_box_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
-    case 1: return casadi_s16;
+    case 0: return casadi_s19;
+    case 1: return casadi_s19;
     default: return 0;
   }
 }
@@ -22727,8 +27899,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_work_bytes(casa
   return 0;
 }
 
-/* dsac_section_release_sliding_to_state:(s[4],p[12])->(x[7]) */
-static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_to_state:(s[4],p[13])->(x[7]) */
+static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22751,7 +27923,7 @@ static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f108(arg, res, iw, w, mem);
+  return casadi_f156(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_alloc_mem(void) {
@@ -22808,7 +27980,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_release_sliding_to_state_name_out(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_to_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s19;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -22837,8 +28009,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_work_bytes(casadi
   return 0;
 }
 
-/* dsac_section_release_to_state:(s[3],p[12])->(x[7]) */
-static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_to_state:(s[3],p[13])->(x[7]) */
+static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22860,7 +28032,7 @@ static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f109(arg, res, iw, w, mem);
+  return casadi_f157(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_alloc_mem(void) {
@@ -22946,8 +28118,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_stance_base:(x[7],p[12])->(base[6]) */
-static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_base:(x[7],p[13])->(base[6]) */
+static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22968,7 +28140,7 @@ static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f110(arg, res, iw, w, mem);
+  return casadi_f158(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base_alloc_mem(void) {
@@ -23054,8 +28226,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_base_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_stance_bias:(x[7],p[12])->(h[3]) */
-static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_bias:(x[7],p[13])->(h[3]) */
+static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23190,7 +28362,7 @@ static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f111(arg, res, iw, w, mem);
+  return casadi_f159(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias_alloc_mem(void) {
@@ -23276,8 +28448,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_bias_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_stance_contact_force:(x[7],p[12])->(lambda[2],lambda_nt[2]) */
-static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_contact_force:(x[7],p[13])->(lambda[2],lambda_nt[2]) */
+static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23443,7 +28615,7 @@ static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f112(arg, res, iw, w, mem);
+  return casadi_f160(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_alloc_mem(void) {
@@ -23509,8 +28681,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_contact_force_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s9;
+    case 0: return casadi_s12;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -23531,8 +28703,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_drawing:(x[7],p[12])->(points[10]) */
-static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_drawing:(x[7],p[13])->(points[10]) */
+static int casadi_f161(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23580,7 +28752,7 @@ static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f113(arg, res, iw, w, mem);
+  return casadi_f161(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_drawing_alloc_mem(void) {
@@ -23645,7 +28817,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_drawing_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -23666,8 +28838,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_drawing_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_stance_energy:(x[7],p[12])->(E) */
-static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_energy:(x[7],p[13])->(E) */
+static int casadi_f162(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23827,7 +28999,7 @@ static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f114(arg, res, iw, w, mem);
+  return casadi_f162(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy_alloc_mem(void) {
@@ -23913,8 +29085,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_energy_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_stance_kinematics:(x[7],p[12])->(bodies[12]) */
-static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_kinematics:(x[7],p[13])->(bodies[12]) */
+static int casadi_f163(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23990,7 +29162,7 @@ static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f115(arg, res, iw, w, mem);
+  return casadi_f163(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_alloc_mem(void) {
@@ -24055,7 +29227,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_kinematics_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -24076,8 +29248,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_stance_mass_matrix:(x[7],p[12])->(M[3x3]) */
-static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_mass_matrix:(x[7],p[13])->(M[3x3]) */
+static int casadi_f164(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24145,7 +29317,7 @@ static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f116(arg, res, iw, w, mem);
+  return casadi_f164(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_alloc_mem(void) {
@@ -24210,7 +29382,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_mass_matrix_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -24231,8 +29403,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_stance_max_duration:(p[12])->(T_max) */
-static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_max_duration:(p[13])->(T_max) */
+static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24245,7 +29417,7 @@ static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f117(arg, res, iw, w, mem);
+  return casadi_f165(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_alloc_mem(void) {
@@ -24329,8 +29501,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_motor:(x[7],p[12])->(torque,power) */
-static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_motor:(x[7],p[13])->(torque,power) */
+static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24445,7 +29617,7 @@ static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f118(arg, res, iw, w, mem);
+  return casadi_f166(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor_alloc_mem(void) {
@@ -24533,8 +29705,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_motor_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_stance_rhs:(x[7],p[12])->(xdot[7]) */
-static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_rhs:(x[7],p[13])->(xdot[7]) */
+static int casadi_f167(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24640,7 +29812,7 @@ static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f119(arg, res, iw, w, mem);
+  return casadi_f167(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_alloc_mem(void) {
@@ -24726,8 +29898,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_stance_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_rhs_nd:(xhat[7],groups[10])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f168(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24944,7 +30116,7 @@ static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f120(arg, res, iw, w, mem);
+  return casadi_f168(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_alloc_mem(void) {
@@ -25003,7 +30175,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_rhs_nd_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -25011,7 +30183,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_in(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s9;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -25032,8 +30204,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_stance_slip_neg_base:(x[7],p[12])->(base[6]) */
-static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_base:(x[7],p[13])->(base[6]) */
+static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25054,7 +30226,7 @@ static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f121(arg, res, iw, w, mem);
+  return casadi_f169(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_alloc_mem(void) {
@@ -25140,8 +30312,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_neg_bias:(x[7],p[12])->(h[3]) */
-static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_bias:(x[7],p[13])->(h[3]) */
+static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25276,7 +30448,7 @@ static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f122(arg, res, iw, w, mem);
+  return casadi_f170(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_alloc_mem(void) {
@@ -25362,8 +30534,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_neg_contact_force:(x[7],p[12])->(lambda[2],lambda_nt[2]) */
-static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_contact_force:(x[7],p[13])->(lambda[2],lambda_nt[2]) */
+static int casadi_f171(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25657,7 +30829,7 @@ static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f123(arg, res, iw, w, mem);
+  return casadi_f171(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_alloc_mem(void) {
@@ -25723,8 +30895,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_contact_force_sparsi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s9;
+    case 0: return casadi_s12;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -25745,8 +30917,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_stance_slip_neg_drawing:(x[7],p[12])->(points[10]) */
-static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_drawing:(x[7],p[13])->(points[10]) */
+static int casadi_f172(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25794,7 +30966,7 @@ static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f124(arg, res, iw, w, mem);
+  return casadi_f172(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_alloc_mem(void) {
@@ -25859,7 +31031,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_drawing_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -25880,8 +31052,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_stance_slip_neg_energy:(x[7],p[12])->(E) */
-static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_energy:(x[7],p[13])->(E) */
+static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26041,7 +31213,7 @@ static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f125(arg, res, iw, w, mem);
+  return casadi_f173(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_alloc_mem(void) {
@@ -26127,8 +31299,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_neg_kinematics:(x[7],p[12])->(bodies[12]) */
-static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_kinematics:(x[7],p[13])->(bodies[12]) */
+static int casadi_f174(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26204,7 +31376,7 @@ static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f126(arg, res, iw, w, mem);
+  return casadi_f174(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_alloc_mem(void) {
@@ -26269,7 +31441,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_kinematics_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -26290,8 +31462,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_stance_slip_neg_mass_matrix:(x[7],p[12])->(M[3x3]) */
-static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_mass_matrix:(x[7],p[13])->(M[3x3]) */
+static int casadi_f175(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26359,7 +31531,7 @@ static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f127(arg, res, iw, w, mem);
+  return casadi_f175(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_alloc_mem(void) {
@@ -26424,7 +31596,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_mass_matrix_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -26445,8 +31617,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_slip_neg_max_duration:(p[12])->(T_max) */
-static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_max_duration:(p[13])->(T_max) */
+static int casadi_f176(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26459,7 +31631,7 @@ static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f128(arg, res, iw, w, mem);
+  return casadi_f176(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_alloc_mem(void) {
@@ -26543,8 +31715,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_stance_slip_neg_motor:(x[7],p[12])->(torque,power) */
-static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_motor:(x[7],p[13])->(torque,power) */
+static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26869,7 +32041,7 @@ static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f129(arg, res, iw, w, mem);
+  return casadi_f177(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_alloc_mem(void) {
@@ -26957,8 +32129,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_stance_slip_neg_rhs:(x[7],p[12])->(xdot[7]) */
-static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_rhs:(x[7],p[13])->(xdot[7]) */
+static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27268,7 +32440,7 @@ static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f130(arg, res, iw, w, mem);
+  return casadi_f178(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_alloc_mem(void) {
@@ -27354,8 +32526,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_slip_neg_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_rhs_nd:(xhat[7],groups[10])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27701,7 +32873,7 @@ static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f131(arg, res, iw, w, mem);
+  return casadi_f179(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_alloc_mem(void) {
@@ -27760,7 +32932,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_neg_rhs_nd_name_out(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -27768,7 +32940,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_nd_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s9;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -27789,8 +32961,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_neg_state_scale:(p[12])->(scale[7]) */
-static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_state_scale:(p[13])->(scale[7]) */
+static int casadi_f180(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27810,7 +32982,7 @@ static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f132(arg, res, iw, w, mem);
+  return casadi_f180(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_alloc_mem(void) {
@@ -27894,8 +33066,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_slip_pos_base:(x[7],p[12])->(base[6]) */
-static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_base:(x[7],p[13])->(base[6]) */
+static int casadi_f181(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27916,7 +33088,7 @@ static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f133(arg, res, iw, w, mem);
+  return casadi_f181(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_alloc_mem(void) {
@@ -28002,8 +33174,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_pos_bias:(x[7],p[12])->(h[3]) */
-static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_bias:(x[7],p[13])->(h[3]) */
+static int casadi_f182(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28138,7 +33310,7 @@ static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f134(arg, res, iw, w, mem);
+  return casadi_f182(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_alloc_mem(void) {
@@ -28224,8 +33396,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_pos_contact_force:(x[7],p[12])->(lambda[2],lambda_nt[2]) */
-static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_contact_force:(x[7],p[13])->(lambda[2],lambda_nt[2]) */
+static int casadi_f183(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28520,7 +33692,7 @@ static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f135(arg, res, iw, w, mem);
+  return casadi_f183(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_alloc_mem(void) {
@@ -28586,8 +33758,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_contact_force_sparsi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
-    case 1: return casadi_s9;
+    case 0: return casadi_s12;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -28608,8 +33780,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_stance_slip_pos_drawing:(x[7],p[12])->(points[10]) */
-static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_drawing:(x[7],p[13])->(points[10]) */
+static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28657,7 +33829,7 @@ static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f136(arg, res, iw, w, mem);
+  return casadi_f184(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_alloc_mem(void) {
@@ -28722,7 +33894,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_drawing_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -28743,8 +33915,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_stance_slip_pos_energy:(x[7],p[12])->(E) */
-static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_energy:(x[7],p[13])->(E) */
+static int casadi_f185(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28904,7 +34076,7 @@ static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f137(arg, res, iw, w, mem);
+  return casadi_f185(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_alloc_mem(void) {
@@ -28990,8 +34162,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_pos_kinematics:(x[7],p[12])->(bodies[12]) */
-static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_kinematics:(x[7],p[13])->(bodies[12]) */
+static int casadi_f186(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29067,7 +34239,7 @@ static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f138(arg, res, iw, w, mem);
+  return casadi_f186(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_alloc_mem(void) {
@@ -29132,7 +34304,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_kinematics_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_kinematics_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -29153,8 +34325,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_stance_slip_pos_mass_matrix:(x[7],p[12])->(M[3x3]) */
-static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_mass_matrix:(x[7],p[13])->(M[3x3]) */
+static int casadi_f187(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29222,7 +34394,7 @@ static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f139(arg, res, iw, w, mem);
+  return casadi_f187(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_alloc_mem(void) {
@@ -29287,7 +34459,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_mass_matrix_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_mass_matrix_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -29308,8 +34480,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_slip_pos_max_duration:(p[12])->(T_max) */
-static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_max_duration:(p[13])->(T_max) */
+static int casadi_f188(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29322,7 +34494,7 @@ static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f140(arg, res, iw, w, mem);
+  return casadi_f188(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_alloc_mem(void) {
@@ -29406,8 +34578,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_stance_slip_pos_motor:(x[7],p[12])->(torque,power) */
-static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_motor:(x[7],p[13])->(torque,power) */
+static int casadi_f189(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29732,7 +34904,7 @@ static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f141(arg, res, iw, w, mem);
+  return casadi_f189(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_alloc_mem(void) {
@@ -29820,8 +34992,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_stance_slip_pos_rhs:(x[7],p[12])->(xdot[7]) */
-static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_rhs:(x[7],p[13])->(xdot[7]) */
+static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30131,7 +35303,7 @@ static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f142(arg, res, iw, w, mem);
+  return casadi_f190(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_alloc_mem(void) {
@@ -30217,8 +35389,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_slip_pos_rhs_nd:(xhat[7],groups[9])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_rhs_nd:(xhat[7],groups[10])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30565,7 +35737,7 @@ static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f143(arg, res, iw, w, mem);
+  return casadi_f191(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_alloc_mem(void) {
@@ -30624,7 +35796,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_stance_slip_pos_rhs_nd_name_out(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_nd_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s7;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -30632,7 +35804,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_nd_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s9;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -30653,8 +35825,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_pos_state_scale:(p[12])->(scale[7]) */
-static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_state_scale:(p[13])->(scale[7]) */
+static int casadi_f192(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30674,7 +35846,7 @@ static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f144(arg, res, iw, w, mem);
+  return casadi_f192(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_alloc_mem(void) {
@@ -30758,8 +35930,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_state_scale:(p[12])->(scale[7]) */
-static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_state_scale:(p[13])->(scale[7]) */
+static int casadi_f193(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30779,7 +35951,7 @@ static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f145(arg, res, iw, w, mem);
+  return casadi_f193(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale_alloc_mem(void) {

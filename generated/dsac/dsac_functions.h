@@ -290,6 +290,510 @@ int dsac_groups_to_params_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define dsac_groups_to_params_SZ_RES 1
 #define dsac_groups_to_params_SZ_IW 0
 #define dsac_groups_to_params_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_flight_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_flight_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_flight_checkout(void);
+void dsac_guard_body_touches_far_wall_in_flight_release(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_incref(void);
+void dsac_guard_body_touches_far_wall_in_flight_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_flight_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_flight_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_flight_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_flight_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_flight_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_flight_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_flight_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_flight_enabled_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_flight_enabled_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_enabled_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_flight_enabled_checkout(void);
+void dsac_guard_body_touches_far_wall_in_flight_enabled_release(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_enabled_incref(void);
+void dsac_guard_body_touches_far_wall_in_flight_enabled_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_enabled_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_enabled_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_flight_enabled_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_enabled_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_enabled_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_flight_enabled_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_flight_enabled_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_flight_enabled_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_flight_enabled_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_flight_jac_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_flight_jac_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_jac_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_flight_jac_checkout(void);
+void dsac_guard_body_touches_far_wall_in_flight_jac_release(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_jac_incref(void);
+void dsac_guard_body_touches_far_wall_in_flight_jac_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_jac_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_jac_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_flight_jac_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_jac_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_jac_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_flight_jac_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_flight_jac_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_flight_jac_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_flight_jac_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_stance_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_stance_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_stance_checkout(void);
+void dsac_guard_body_touches_far_wall_in_stance_release(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_incref(void);
+void dsac_guard_body_touches_far_wall_in_stance_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_stance_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_stance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_stance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_stance_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_stance_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_stance_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_stance_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_stance_enabled_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_stance_enabled_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_enabled_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_stance_enabled_checkout(void);
+void dsac_guard_body_touches_far_wall_in_stance_enabled_release(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_enabled_incref(void);
+void dsac_guard_body_touches_far_wall_in_stance_enabled_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_enabled_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_enabled_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_stance_enabled_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_enabled_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_enabled_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_stance_enabled_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_stance_enabled_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_stance_enabled_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_stance_enabled_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_stance_jac_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_stance_jac_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_jac_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_stance_jac_checkout(void);
+void dsac_guard_body_touches_far_wall_in_stance_jac_release(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_jac_incref(void);
+void dsac_guard_body_touches_far_wall_in_stance_jac_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_jac_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_jac_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_stance_jac_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_jac_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_jac_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_stance_jac_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_stance_jac_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_stance_jac_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_stance_jac_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_slip_neg_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_checkout(void);
+void dsac_guard_body_touches_far_wall_in_stance_slip_neg_release(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_slip_neg_incref(void);
+void dsac_guard_body_touches_far_wall_in_stance_slip_neg_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_neg_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_stance_slip_neg_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_stance_slip_neg_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_stance_slip_neg_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_stance_slip_neg_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_checkout(void);
+void dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_release(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_incref(void);
+void dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_checkout(void);
+void dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_release(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_incref(void);
+void dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_slip_pos_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_checkout(void);
+void dsac_guard_body_touches_far_wall_in_stance_slip_pos_release(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_slip_pos_incref(void);
+void dsac_guard_body_touches_far_wall_in_stance_slip_pos_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_pos_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_stance_slip_pos_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_stance_slip_pos_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_stance_slip_pos_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_stance_slip_pos_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_checkout(void);
+void dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_release(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_incref(void);
+void dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_checkout(void);
+void dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_release(int mem);
+void dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_incref(void);
+void dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_flight_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_flight_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_flight_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_flight_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_flight_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_flight_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_flight_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_enabled_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_enabled_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_enabled_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_enabled_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_enabled_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_enabled_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_enabled_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_flight_enabled_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_flight_enabled_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_flight_enabled_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_flight_enabled_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_jac_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_flight_jac_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_jac_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_jac_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_jac_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_jac_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_jac_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_jac_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_jac_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_jac_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_jac_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_jac_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_flight_jac_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_flight_jac_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_flight_jac_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_flight_jac_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_stance_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_stance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_stance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_stance_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_stance_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_stance_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_stance_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_enabled_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_enabled_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_enabled_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_enabled_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_enabled_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_enabled_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_enabled_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_stance_enabled_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_stance_enabled_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_stance_enabled_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_stance_enabled_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_jac_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_stance_jac_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_jac_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_jac_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_jac_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_jac_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_jac_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_jac_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_jac_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_jac_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_jac_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_jac_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_stance_jac_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_stance_jac_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_stance_jac_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_stance_jac_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_SZ_W 0
 int dsac_guard_fall_back(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_fall_back_alloc_mem(void);
 int dsac_guard_fall_back_init_mem(int mem);
@@ -332,6 +836,510 @@ int dsac_guard_fall_back_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define dsac_guard_fall_back_jac_SZ_RES 1
 #define dsac_guard_fall_back_jac_SZ_IW 0
 #define dsac_guard_fall_back_jac_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_flight_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_flight_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_flight_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_flight_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_flight_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_flight_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_flight_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_flight_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_enabled_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_flight_enabled_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_enabled_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_enabled_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_enabled_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_enabled_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_enabled_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_enabled_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_enabled_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_flight_enabled_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_enabled_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_enabled_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_flight_enabled_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_flight_enabled_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_flight_enabled_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_flight_enabled_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_jac_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_flight_jac_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_jac_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_jac_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_jac_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_jac_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_jac_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_jac_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_jac_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_flight_jac_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_jac_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_jac_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_flight_jac_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_flight_jac_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_flight_jac_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_flight_jac_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_stance_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_stance_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_stance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_stance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_stance_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_stance_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_stance_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_stance_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_enabled_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_stance_enabled_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_enabled_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_enabled_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_enabled_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_enabled_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_enabled_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_enabled_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_enabled_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_stance_enabled_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_enabled_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_enabled_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_stance_enabled_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_stance_enabled_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_stance_enabled_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_stance_enabled_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_jac_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_stance_jac_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_jac_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_jac_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_jac_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_jac_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_jac_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_jac_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_jac_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_stance_jac_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_jac_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_jac_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_stance_jac_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_stance_jac_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_stance_jac_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_stance_jac_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_SZ_W 0
 int dsac_guard_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_alloc_mem(void);
 int dsac_guard_impact_init_mem(int mem);

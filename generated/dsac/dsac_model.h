@@ -9,7 +9,7 @@
 
 #include <math.h>   /* INFINITY: a friction coefficient's default, the no-slip pin */
 
-#define DSAC_N_PARAMS 12
+#define DSAC_N_PARAMS 13
 #define DSAC_P_m1 0 /* kg: leg mass */
 #define DSAC_P_m2 1 /* kg: body mass */
 #define DSAC_P_l1 2 /* m: leg length */
@@ -22,6 +22,7 @@
 #define DSAC_P_omega 9 /* rad/s: motor sinusoid frequency */
 #define DSAC_P_A 10 /* rad: motor sinusoid amplitude */
 #define DSAC_P_mu_wall 11 /* 1: tip-wall Coulomb friction coefficient (inf: no-slip pin) */
+#define DSAC_P_touch_check 12 /* 1: 1: a touch of the hinge or body with a wall ends the run (0: the thesis's reading, only the tip touches) */
 
 static const double dsac_default_params[DSAC_N_PARAMS] = {
     0.3, /* m1 */
@@ -35,7 +36,8 @@ static const double dsac_default_params[DSAC_N_PARAMS] = {
     0.9807, /* g */
     15.0, /* omega */
     0.8, /* A */
-    INFINITY /* mu_wall */
+    INFINITY, /* mu_wall */
+    0.0 /* touch_check */
 };
 
 #define DSAC_FLIGHT_NX 7

@@ -431,6 +431,11 @@ def _contact_modes(model, orbit):
     return out
 
 
+def _touches(model, orbit):
+    from .touches import touch_clearances
+    return touch_clearances(model, orbit.trajectory) if orbit.trajectory is not None else None
+
+
 def orbit_to_dict(model, orbit: Orbit, all_orbits=False) -> dict:
     """The JSON form of an orbit (climb fixed-point --json): with all_orbits, "all_orbits" holds
     the full form of every orbit found (this one first), else "other_orbits" their summaries."""
@@ -451,6 +456,8 @@ def orbit_to_dict(model, orbit: Orbit, all_orbits=False) -> dict:
         "durations": [[ph, float(d)] for ph, d in orbit.durations],
         # the contact modes of the period's stances in order (stick, slip+, slip-: issue 16)
         "contact_modes": _contact_modes(model, orbit),
+        # the smallest gap of each other point that may touch a surface over the period ([touches])
+        "touches": _touches(model, orbit),
         "params": {n: float(v) for n, v in zip(model.param_names, orbit.params)},
         "groups": {n: float(v) for n, v in zip(model.group_names, model.groups(orbit.params))},
         **({"accuracy": orbit.accuracy} if orbit.accuracy is not None else {}),

@@ -10,6 +10,7 @@ from .contact_modes import stance_modes
 from .model import Model, ModelError
 from .poincare import NoOrbit, Section, poincare_map
 from .shooting import default_guesses
+from .touches import touch_clearances
 
 
 def simulate_leaps(model: Model, section: str, p, leaps: int, start=None, controls=None, friction=None,
@@ -47,6 +48,8 @@ def simulate_leaps(model: Model, section: str, p, leaps: int, start=None, contro
               "section_points": pts, "t_end": float(tr.t_end),
               # per leap: the contact modes of its stance and the largest loaded |lambda_t / lambda_n|
               "stances": stance_modes(model, tr, sec),
+              # per other point that may touch a surface ([touches]): its smallest gap over the run
+              "touches": touch_clearances(model, tr),
               "trajectory": [{"phase": seg.phase, "state_names": model.phase_state(seg.phase),
                               "t": [float(v) for v in seg.t], "x": [[float(v) for v in row] for row in seg.x]}
                              for seg in tr.segments]}
