@@ -107,8 +107,10 @@ class RefSim:
         skip = {stop_guard}
         clock = self.desc.get("clock")
         for _ in range(max_events):
+            # a guard whose enabling condition fails for these parameters whatever the state (a
+            # touch under the reading touch_check = 0, a slip at mu = inf) never fires
             guards = [g for g, gd in G.items() if gd["phase"] == phase and g not in skip
-                      and not (gd["next"] == gd["phase"] and g != stop_guard)]
+                      and not (gd["next"] == gd["phase"] and g != stop_guard) and not m.never_enabled(g, p)]
             skip = set()
             for g in guards:
                 ae = G[g].get("at_entry")
@@ -236,7 +238,8 @@ def test_each_phase_duration_matches_scipy_to_1e10_of_phase(name):
     t_prev, x, phase = 0.0, x0, sec.phase
     for k, e in enumerate(tr.events[:4]):
         guards = [g for g, gd in G.items() if gd["phase"] == phase
-                  and not (gd["next"] == gd["phase"] and g != sec.guard) and not (k == 0 and g == sec.guard)]
+                  and not (gd["next"] == gd["phase"] and g != sec.guard) and not (k == 0 and g == sec.guard)
+                  and not m.never_enabled(g, p)]
         name_r, t_r, _z, _ = ref.segment(phase, x, p, 0.0, guards)
         assert name_r == e.guard
         dur = e.t - t_prev

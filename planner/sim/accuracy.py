@@ -100,8 +100,10 @@ def _reference_events(model, section, desc, G, sched, p_cur, x, phase, stop, clo
     t, count, first = 0.0, 0, True
     for _ in range(max_events):
         hit = None
+        # guards that cannot fire at these parameters (a reading or 1/mu = 0 disables them) are left out
         guards = [g for g, gd in G.items()
-                  if gd["phase"] == phase and not (gd["next"] == gd["phase"] and model.family(g) != stop)]
+                  if gd["phase"] == phase and not (gd["next"] == gd["phase"] and model.family(g) != stop)
+                  and not model.never_enabled(g, p_cur)]
         if strict_entry:
             for g in guards:
                 ae = G[g].get("at_entry")

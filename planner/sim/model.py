@@ -152,6 +152,17 @@ class Model:
         en = self.functions.get(f"guard_{guard}_enabled")
         return en is None or bool(np.all(np.asarray(en(x, p)) > 0))
 
+    def never_enabled(self, guard, p):
+        """Whether guard cannot fire anywhere at parameters p: one of its enabling conditions does not
+        depend on the state (a reading such as touch_check, or 1/mu at mu = inf) and fails at p."""
+        en = self.functions.get(f"guard_{guard}_enabled")
+        if en is None:
+            return False
+        rows = set(en.sparsity_jac(0, 0).get_triplet()[0])   # conditions with a state derivative
+        vals = np.asarray(en(np.zeros(en.size1_in(0)), p)).ravel()
+        free = [i for i in range(len(vals)) if i not in rows]
+        return any(not vals[i] > 0 for i in free)
+
     def f(self, name):
         try:
             return self.functions[name]
