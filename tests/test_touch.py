@@ -25,7 +25,6 @@ from climb.planner.sim.hybrid import Simulator
 from climb.planner.sim.model import load_model
 from climb.planner.sim.poincare import Section
 from climb.planner.sim.simulate import simulate_leaps
-from climb.planner.sim.touches import touch_clearances
 
 from conftest import run_cli_cases
 
@@ -120,6 +119,7 @@ def test_hinge_penetration_at_mu_08_agrees_with_time_stepping_to_first_order(dsa
 def _without_touch_guards(model):
     m2 = copy.copy(model)
     m2.desc = copy.deepcopy(model.desc)
+    m2.functions = dict(model.functions)     # a dict of its own: the phase flows are cached by it
     names = {g for pr in m2.desc["touches"]["pairs"] for g in pr["guards"].values()}
     m2.desc["guards"] = {g: gd for g, gd in m2.desc["guards"].items() if g not in names}
     return m2, names
@@ -130,8 +130,8 @@ def test_default_reading_changes_no_event(dsac):
     # the same instants with the same states, bit for bit; at mu = 0.8 (slip modes) too
     bare, names = _without_touch_guards(dsac)
     assert len(names) == 2 * 2 * len(dsac.desc["phases"])   # 2 points x 2 walls x every mode
-    for mu, section, s0 in ((math.inf, "release", [0.6358, -3.6012, 4.1837]),
-                            (0.8, "release_sliding", [0.6358, -3.6012, 0.0, 4.1837])):
+    th, thd, tau = simulate_leaps(dsac, "release", dsac.with_params(GAIT), 1)[0]["start"]
+    for mu, section, s0 in ((math.inf, "release", [th, thd, tau]), (0.8, "release_sliding", [th, thd, 0.0, tau])):
         p = dsac.with_params(dict(GAIT, mu_wall=mu))
         runs = []
         for m in (dsac, bare):
@@ -187,8 +187,7 @@ def test_fixed_point_reports_the_gaps_over_its_orbit():
     assert set(td["min_gap"]) == {"hinge", "body"} and len(td["pairs"]) == 4
     m = load_model("dsac")
     pd = dict(zip(m.param_names, m.with_params(GAIT)))
-    # the orbit's gaps are at most those of its event states (Eq B.1 by hand on the JSON's own
-    # phase durations is not available; the events' states are, through a re-run)
+    # the period-1 gait: the body beyond a wall line at the impact, the hinge inside (benchmarks/touch_table.py)
     assert td["min_gap"]["body"] < 0 < td["min_gap"]["hinge"]
     assert fp["touches"]["reading"] == "contacts_only"
     rc, out, _err = res["sim"]
