@@ -255,29 +255,29 @@ typedef struct {
 } phase_info;
 
 static const phase_info PHASES[DSAC_N_PHASES] = {
-    { 7, 8, 5, 1, 6, 1, 0, 3,
+    { 7, 8, 9, 1, 6, 1, 0, 3,
       dsac_e_flight_f, dsac_e_flight_fg, FULL_ONLY(dsac_e_flight_jac), dsac_e_flight_guards,
       FULL_ONLY(dsac_e_flight_times), NULL,
       FULL_ONLY(dsac_e_flight_mass), dsac_e_flight_pre, FULL_ONLY(dsac_e_flight_rates),
-      { 0, 1, 2, 3, 4 },
+      { 0, 4, 8, 9, 13, 17, 18, 19, 20 },
       dsac_e_flight_enabled },
-    { 7, 8, 9, 1, 6, 2, 2, 3,
+    { 7, 8, 13, 1, 6, 2, 2, 3,
       dsac_e_stance_f, dsac_e_stance_fg, FULL_ONLY(dsac_e_stance_jac), dsac_e_stance_guards,
       FULL_ONLY(dsac_e_stance_times), FULL_ONLY(dsac_e_stance_contact),
       FULL_ONLY(dsac_e_stance_mass), dsac_e_stance_pre, FULL_ONLY(dsac_e_stance_rates),
-      { 5, 8, 11, 12, 13, 14, 18, 19, 20 },
+      { 1, 5, 10, 14, 21, 24, 27, 28, 29, 30, 34, 35, 36 },
       dsac_e_stance_enabled },
-    { 7, 8, 5, 1, 6, 2, 2, 3,
+    { 7, 8, 9, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_pos_f, dsac_e_stance_slip_pos_fg, FULL_ONLY(dsac_e_stance_slip_pos_jac), dsac_e_stance_slip_pos_guards,
       FULL_ONLY(dsac_e_stance_slip_pos_times), FULL_ONLY(dsac_e_stance_slip_pos_contact),
       FULL_ONLY(dsac_e_stance_slip_pos_mass), dsac_e_stance_slip_pos_pre, FULL_ONLY(dsac_e_stance_slip_pos_rates),
-      { 7, 10, 21, 22, 23 },
+      { 3, 7, 12, 16, 23, 26, 37, 38, 39 },
       dsac_e_stance_slip_pos_enabled },
-    { 7, 8, 5, 1, 6, 2, 2, 3,
+    { 7, 8, 9, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_neg_f, dsac_e_stance_slip_neg_fg, FULL_ONLY(dsac_e_stance_slip_neg_jac), dsac_e_stance_slip_neg_guards,
       FULL_ONLY(dsac_e_stance_slip_neg_times), FULL_ONLY(dsac_e_stance_slip_neg_contact),
       FULL_ONLY(dsac_e_stance_slip_neg_mass), dsac_e_stance_slip_neg_pre, FULL_ONLY(dsac_e_stance_slip_neg_rates),
-      { 6, 9, 15, 16, 17 },
+      { 2, 6, 11, 15, 22, 25, 31, 32, 33 },
       dsac_e_stance_slip_neg_enabled }
 };
 
@@ -294,54 +294,86 @@ typedef struct {
 #define AT_ENTRY_LEAVE_FIRST (-3)
 
 static const guard_info GUARDS[DSAC_N_GUARDS] = {
-    { 0, 0, 1, -1, 3, -1, 0,
-      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 0 },  /* fall_back */
-    { 0, 1, 1, 1, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 1 },  /* impact */
-    { 0, 2, 1, -1, 4, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_pulls_jac), NULL, NULL, 2 },  /* impact_pulls */
-    { 0, 3, 1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_neg_jac), dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 1 },  /* impact_slip_neg */
-    { 0, 4, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_pos_jac), dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 1 },  /* impact_slip_pos */
-    { 1, 0, 1, 1, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 5 },  /* motor_phase */
-    { 3, 0, 1, 3, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_neg_jac), dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 5 },  /* motor_phase_stance_slip_neg */
-    { 2, 0, 1, 2, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_pos_jac), dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 5 },  /* motor_phase_stance_slip_pos */
-    { 1, 1, 1, 0, -1, 5, 0,
-      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 8 },  /* release */
-    { 3, 1, 1, 0, -1, 5, 0,
-      FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 8 },  /* release_stance_slip_neg */
-    { 2, 1, 1, 0, -1, 5, 0,
-      FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 8 },  /* release_stance_slip_pos */
-    { 1, 2, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_painleve_flight_consistent_jac), dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 8 },  /* stance_painleve_flight_consistent */
-    { 1, 3, 1, 3, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 12 },  /* stance_slip_neg_begins */
-    { 1, 4, 1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 13 },  /* stance_slip_neg_painleve */
-    { 1, 5, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_leaves_jac), dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 8 },  /* stance_slip_neg_painleve_leaves */
-    { 3, 2, 1, 2, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 15 },  /* stance_slip_neg_reverses */
-    { 3, 3, 1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 16 },  /* stance_slip_neg_sticks */
-    { 3, 4, 1, -1, 7, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 17 },  /* stance_slip_neg_stops_inconsistently */
-    { 1, 6, 1, 2, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 18 },  /* stance_slip_pos_begins */
-    { 1, 7, 1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 19 },  /* stance_slip_pos_painleve */
-    { 1, 8, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_leaves_jac), dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 8 },  /* stance_slip_pos_painleve_leaves */
-    { 2, 2, -1, 3, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 21 },  /* stance_slip_pos_reverses */
-    { 2, 3, -1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 22 },  /* stance_slip_pos_sticks */
-    { 2, 4, -1, -1, 7, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 23 }  /* stance_slip_pos_stops_inconsistently */
+    { 0, 0, -1, -1, 3, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_flight_jac), NULL, NULL, 0 },  /* body_touches_far_wall_in_flight */
+    { 1, 0, -1, -1, 3, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_jac), NULL, NULL, 1 },  /* body_touches_far_wall_in_stance */
+    { 3, 0, -1, -1, 3, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 2 },  /* body_touches_far_wall_in_stance_slip_neg */
+    { 2, 0, -1, -1, 3, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 3 },  /* body_touches_far_wall_in_stance_slip_pos */
+    { 0, 1, -1, -1, 4, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_jac), NULL, NULL, 4 },  /* body_touches_takeoff_wall_in_flight */
+    { 1, 1, -1, -1, 4, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_jac), NULL, NULL, 5 },  /* body_touches_takeoff_wall_in_stance */
+    { 3, 1, -1, -1, 4, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 6 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
+    { 2, 1, -1, -1, 4, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 7 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
+    { 0, 2, 1, -1, 5, -1, 0,
+      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 8 },  /* fall_back */
+    { 0, 3, -1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_jac), NULL, NULL, 9 },  /* hinge_touches_far_wall_in_flight */
+    { 1, 2, -1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_jac), NULL, NULL, 10 },  /* hinge_touches_far_wall_in_stance */
+    { 3, 2, -1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 11 },  /* hinge_touches_far_wall_in_stance_slip_neg */
+    { 2, 2, -1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 12 },  /* hinge_touches_far_wall_in_stance_slip_pos */
+    { 0, 4, -1, -1, 7, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac), NULL, NULL, 13 },  /* hinge_touches_takeoff_wall_in_flight */
+    { 1, 3, -1, -1, 7, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac), NULL, NULL, 14 },  /* hinge_touches_takeoff_wall_in_stance */
+    { 3, 3, -1, -1, 7, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 15 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
+    { 2, 3, -1, -1, 7, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 16 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
+    { 0, 5, 1, 1, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 17 },  /* impact */
+    { 0, 6, 1, -1, 8, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_pulls_jac), NULL, NULL, 18 },  /* impact_pulls */
+    { 0, 7, 1, 3, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_neg_jac), dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 17 },  /* impact_slip_neg */
+    { 0, 8, 1, 2, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_pos_jac), dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 17 },  /* impact_slip_pos */
+    { 1, 4, 1, 1, -1, -1, 1,
+      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 21 },  /* motor_phase */
+    { 3, 4, 1, 3, -1, -1, 1,
+      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_neg_jac), dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 21 },  /* motor_phase_stance_slip_neg */
+    { 2, 4, 1, 2, -1, -1, 1,
+      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_pos_jac), dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 21 },  /* motor_phase_stance_slip_pos */
+    { 1, 5, 1, 0, -1, 9, 0,
+      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 24 },  /* release */
+    { 3, 5, 1, 0, -1, 9, 0,
+      FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 24 },  /* release_stance_slip_neg */
+    { 2, 5, 1, 0, -1, 9, 0,
+      FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 24 },  /* release_stance_slip_pos */
+    { 1, 6, 1, 0, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_painleve_flight_consistent_jac), dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 24 },  /* stance_painleve_flight_consistent */
+    { 1, 7, 1, 3, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 28 },  /* stance_slip_neg_begins */
+    { 1, 8, 1, -1, 10, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 29 },  /* stance_slip_neg_painleve */
+    { 1, 9, 1, 0, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_leaves_jac), dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 24 },  /* stance_slip_neg_painleve_leaves */
+    { 3, 6, 1, 2, -1, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 31 },  /* stance_slip_neg_reverses */
+    { 3, 7, 1, 1, -1, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 32 },  /* stance_slip_neg_sticks */
+    { 3, 8, 1, -1, 11, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 33 },  /* stance_slip_neg_stops_inconsistently */
+    { 1, 10, 1, 2, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 34 },  /* stance_slip_pos_begins */
+    { 1, 11, 1, -1, 10, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 35 },  /* stance_slip_pos_painleve */
+    { 1, 12, 1, 0, -1, -2, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_leaves_jac), dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 24 },  /* stance_slip_pos_painleve_leaves */
+    { 2, 6, -1, 3, -1, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 37 },  /* stance_slip_pos_reverses */
+    { 2, 7, -1, 1, -1, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 38 },  /* stance_slip_pos_sticks */
+    { 2, 8, -1, -1, 11, -3, 0,
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 39 }  /* stance_slip_pos_stops_inconsistently */
 };
 
 #ifndef DSAC_RT_ONLY
@@ -351,9 +383,9 @@ typedef struct {
 } section_info;
 
 static const section_info SECTIONS[DSAC_N_SECTIONS] = {
-    { 8, 0, 3, 2, dsac_e_section_release_to, dsac_e_section_release_from },
-    { 8, 0, 4, 3, dsac_e_section_release_sliding_to, dsac_e_section_release_sliding_from },
-    { 5, 1, 2, -1, dsac_e_section_phase_to, dsac_e_section_phase_from }
+    { 24, 0, 3, 2, dsac_e_section_release_to, dsac_e_section_release_from },
+    { 24, 0, 4, 3, dsac_e_section_release_sliding_to, dsac_e_section_release_sliding_from },
+    { 21, 1, 2, -1, dsac_e_section_phase_to, dsac_e_section_phase_from }
 };
 #endif
 
@@ -361,7 +393,11 @@ const char* const dsac_outcome_names[DSAC_N_OUTCOMES] = {
     "completed",
     "never_reached_wall",
     "never_released",
+    "body_touched_far_wall",
+    "body_touched_takeoff_wall",
     "fell_back_to_takeoff_wall",
+    "hinge_touched_far_wall",
+    "hinge_touched_takeoff_wall",
     "impact_impulse_pulls",
     "zero_length_stance",
     "painleve_paradox",
@@ -388,6 +424,7 @@ const char* const dsac_param_names[DSAC_NP] = {
     "omega",
     "A",
     "mu_wall",
+    "touch_check",
     "painleve"
 };
 const casadi_real dsac_param_defaults[DSAC_NP] = {
@@ -403,6 +440,7 @@ const casadi_real dsac_param_defaults[DSAC_NP] = {
     15.0,
     0.8,
     INFINITY,
+    0.0,
     0.0
 };
 const char* const dsac_phase_names[DSAC_N_PHASES] = {
@@ -413,7 +451,23 @@ const char* const dsac_phase_names[DSAC_N_PHASES] = {
 };
 const int dsac_phase_nx[DSAC_N_PHASES] = { 7, 7, 7, 7 };
 const char* const dsac_guard_names[DSAC_N_GUARDS] = {
+    "body_touches_far_wall_in_flight",
+    "body_touches_far_wall_in_stance",
+    "body_touches_far_wall_in_stance_slip_neg",
+    "body_touches_far_wall_in_stance_slip_pos",
+    "body_touches_takeoff_wall_in_flight",
+    "body_touches_takeoff_wall_in_stance",
+    "body_touches_takeoff_wall_in_stance_slip_neg",
+    "body_touches_takeoff_wall_in_stance_slip_pos",
     "fall_back",
+    "hinge_touches_far_wall_in_flight",
+    "hinge_touches_far_wall_in_stance",
+    "hinge_touches_far_wall_in_stance_slip_neg",
+    "hinge_touches_far_wall_in_stance_slip_pos",
+    "hinge_touches_takeoff_wall_in_flight",
+    "hinge_touches_takeoff_wall_in_stance",
+    "hinge_touches_takeoff_wall_in_stance_slip_neg",
+    "hinge_touches_takeoff_wall_in_stance_slip_pos",
     "impact",
     "impact_pulls",
     "impact_slip_neg",
@@ -511,7 +565,7 @@ static int all_finite(const casadi_real* v, int n) {
 
 /* parameter rows: finite, or +inf where the spec's range admits it (a friction coefficient) */
 static int params_valid(const casadi_real* P, long n_rows) {
-    static const int inf_ok[DSAC_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0 };
+    static const int inf_ok[DSAC_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0 };
     long r;
     int i;
     for (r = 0; r < n_rows; r++)

@@ -99,11 +99,59 @@ extern "C" {
 #define casadi_f159 CASADI_PREFIX(f159)
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f160 CASADI_PREFIX(f160)
+#define casadi_f161 CASADI_PREFIX(f161)
+#define casadi_f162 CASADI_PREFIX(f162)
+#define casadi_f163 CASADI_PREFIX(f163)
+#define casadi_f164 CASADI_PREFIX(f164)
+#define casadi_f165 CASADI_PREFIX(f165)
+#define casadi_f166 CASADI_PREFIX(f166)
+#define casadi_f167 CASADI_PREFIX(f167)
+#define casadi_f168 CASADI_PREFIX(f168)
+#define casadi_f169 CASADI_PREFIX(f169)
 #define casadi_f17 CASADI_PREFIX(f17)
+#define casadi_f170 CASADI_PREFIX(f170)
+#define casadi_f171 CASADI_PREFIX(f171)
+#define casadi_f172 CASADI_PREFIX(f172)
+#define casadi_f173 CASADI_PREFIX(f173)
+#define casadi_f174 CASADI_PREFIX(f174)
+#define casadi_f175 CASADI_PREFIX(f175)
+#define casadi_f176 CASADI_PREFIX(f176)
+#define casadi_f177 CASADI_PREFIX(f177)
+#define casadi_f178 CASADI_PREFIX(f178)
+#define casadi_f179 CASADI_PREFIX(f179)
 #define casadi_f18 CASADI_PREFIX(f18)
+#define casadi_f180 CASADI_PREFIX(f180)
+#define casadi_f181 CASADI_PREFIX(f181)
+#define casadi_f182 CASADI_PREFIX(f182)
+#define casadi_f183 CASADI_PREFIX(f183)
+#define casadi_f184 CASADI_PREFIX(f184)
+#define casadi_f185 CASADI_PREFIX(f185)
+#define casadi_f186 CASADI_PREFIX(f186)
+#define casadi_f187 CASADI_PREFIX(f187)
+#define casadi_f188 CASADI_PREFIX(f188)
+#define casadi_f189 CASADI_PREFIX(f189)
 #define casadi_f19 CASADI_PREFIX(f19)
+#define casadi_f190 CASADI_PREFIX(f190)
+#define casadi_f191 CASADI_PREFIX(f191)
+#define casadi_f192 CASADI_PREFIX(f192)
+#define casadi_f193 CASADI_PREFIX(f193)
+#define casadi_f194 CASADI_PREFIX(f194)
+#define casadi_f195 CASADI_PREFIX(f195)
+#define casadi_f196 CASADI_PREFIX(f196)
+#define casadi_f197 CASADI_PREFIX(f197)
+#define casadi_f198 CASADI_PREFIX(f198)
+#define casadi_f199 CASADI_PREFIX(f199)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
+#define casadi_f200 CASADI_PREFIX(f200)
+#define casadi_f201 CASADI_PREFIX(f201)
+#define casadi_f202 CASADI_PREFIX(f202)
+#define casadi_f203 CASADI_PREFIX(f203)
+#define casadi_f204 CASADI_PREFIX(f204)
+#define casadi_f205 CASADI_PREFIX(f205)
+#define casadi_f206 CASADI_PREFIX(f206)
+#define casadi_f207 CASADI_PREFIX(f207)
+#define casadi_f208 CASADI_PREFIX(f208)
 #define casadi_f21 CASADI_PREFIX(f21)
 #define casadi_f22 CASADI_PREFIX(f22)
 #define casadi_f23 CASADI_PREFIX(f23)
@@ -201,7 +249,10 @@ extern "C" {
 #define casadi_s15 CASADI_PREFIX(s15)
 #define casadi_s16 CASADI_PREFIX(s16)
 #define casadi_s17 CASADI_PREFIX(s17)
+#define casadi_s18 CASADI_PREFIX(s18)
+#define casadi_s19 CASADI_PREFIX(s19)
 #define casadi_s2 CASADI_PREFIX(s2)
+#define casadi_s20 CASADI_PREFIX(s20)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
@@ -237,7 +288,7 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #endif
 }
 
-static const casadi_int casadi_s0[3] = {13, 1, 1};
+static const casadi_int casadi_s0[3] = {14, 1, 1};
 static const casadi_int casadi_s1[3] = {7, 1, 1};
 static const casadi_int casadi_s2[3] = {6, 1, 1};
 static const casadi_int casadi_s3[3] = {3, 1, 1};
@@ -245,36 +296,43 @@ static const casadi_int casadi_s4[3] = {8, 1, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 static const casadi_int casadi_s6[3] = {12, 1, 1};
 static const casadi_int casadi_s7[3] = {3, 3, 1};
-static const casadi_int casadi_s8[3] = {10, 1, 1};
-static const casadi_int casadi_s9[11] = 
+static const casadi_int casadi_s8[3] = {11, 1, 1};
+static const casadi_int casadi_s9[13] = 
+  {1, 7, 0, 1, 1, 2, 2, 2,
+  2, 3, 0, 0, 0};
+static const casadi_int casadi_s10[11] = 
   {1, 7, 0, 1, 1, 1, 1, 1,
   1, 1, 0};
-static const casadi_int casadi_s10[3] = {2, 1, 1};
-static const casadi_int casadi_s11[11] = 
+static const casadi_int casadi_s11[12] = 
+  {1, 7, 0, 1, 1, 2, 2, 2,
+  2, 2, 0, 0};
+static const casadi_int casadi_s12[3] = {2, 1, 1};
+static const casadi_int casadi_s13[11] = 
   {1, 7, 0, 0, 0, 0, 0, 0,
   0, 1, 0};
-static const casadi_int casadi_s12[13] = 
+static const casadi_int casadi_s14[13] = 
   {1, 7, 0, 0, 0, 1, 1, 1,
   2, 3, 0, 0, 0};
-static const casadi_int casadi_s13[11] = 
+static const casadi_int casadi_s15[11] = 
   {1, 7, 0, 0, 0, 0, 0, 1,
   1, 1, 0};
-static const casadi_int casadi_s14[19] = 
+static const casadi_int casadi_s16[19] = 
   {7, 7, 0, 1, 2, 4, 5, 6,
   7, 9, 0, 1, 2, 5, 5, 5,
   5, 5, 6};
-static const casadi_int casadi_s15[29] = 
+static const casadi_int casadi_s17[29] = 
   {7, 7, 0, 1, 2, 6, 9, 12,
   15, 19, 0, 1, 2, 3, 4, 5,
   3, 4, 5, 3, 4, 5, 3, 4,
   5, 3, 4, 5, 6};
-static const casadi_int casadi_s16[17] = 
+static const casadi_int casadi_s18[17] = 
   {7, 7, 0, 1, 2, 3, 4, 5,
   6, 7, 0, 1, 2, 3, 4, 5,
   6};
-static const casadi_int casadi_s17[3] = {4, 1, 1};
+static const casadi_int casadi_s19[3] = {4, 1, 1};
+static const casadi_int casadi_s20[3] = {10, 1, 1};
 
-/* dsac_drawing_geometry:(p[13])->(geometry[7]) */
+/* dsac_drawing_geometry:(p[14])->(geometry[7]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -393,7 +451,7 @@ CASADI_SYMBOL_EXPORT int dsac_drawing_geometry_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_flight_base:(x[7],p[13])->(base[6]) */
+/* dsac_flight_base:(x[7],p[14])->(base[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -501,7 +559,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_base_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_flight_bias:(x[7],p[13])->(h[3]) */
+/* dsac_flight_bias:(x[7],p[14])->(h[3]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -723,7 +781,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_bias_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_flight_drawing:(x[7],p[13])->(points[8]) */
+/* dsac_flight_drawing:(x[7],p[14])->(points[8]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -856,7 +914,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_drawing_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_flight_energy:(x[7],p[13])->(E) */
+/* dsac_flight_energy:(x[7],p[14])->(E) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1103,7 +1161,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_energy_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_flight_kinematics:(x[7],p[13])->(bodies[12]) */
+/* dsac_flight_kinematics:(x[7],p[14])->(bodies[12]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1266,7 +1324,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_kinematics_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_flight_mass_matrix:(x[7],p[13])->(M[3x3]) */
+/* dsac_flight_mass_matrix:(x[7],p[14])->(M[3x3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1421,7 +1479,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_mass_matrix_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_flight_max_duration:(p[13])->(T_max) */
+/* dsac_flight_max_duration:(p[14])->(T_max) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1519,7 +1577,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_max_duration_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_flight_motor:(x[7],p[13])->(torque,power) */
+/* dsac_flight_motor:(x[7],p[14])->(torque,power) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1829,7 +1887,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_motor_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_flight_rhs:(x[7],p[13])->(xdot[7]) */
+/* dsac_flight_rhs:(x[7],p[14])->(xdot[7]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2120,7 +2178,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_rhs_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_flight_rhs_nd:(xhat[7],groups[10])->(xhat_dot[7]) */
+/* dsac_flight_rhs_nd:(xhat[7],groups[11])->(xhat_dot[7]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2443,7 +2501,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_rhs_nd_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_flight_state_scale:(p[13])->(scale[7]) */
+/* dsac_flight_state_scale:(p[14])->(scale[7]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2548,7 +2606,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_state_scale_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_groups_to_params:(groups[10],p[13])->(p_new[13]) */
+/* dsac_groups_to_params:(groups[11],p[14])->(p_new[14]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2596,6 +2654,8 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][11]=a2;
   a2=arg[0]? arg[0][9] : 0;
   if (res[0]!=0) res[0][12]=a2;
+  a2=arg[0]? arg[0][10] : 0;
+  if (res[0]!=0) res[0][13]=a2;
   return 0;
 }
 
@@ -2686,8 +2746,2652 @@ CASADI_SYMBOL_EXPORT int dsac_groups_to_params_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_guard_fall_back:(x[7],p[13])->(g) */
+/* dsac_guard_body_touches_far_wall_in_flight:(x[7],p[14])->(g) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f13(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_flight_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_flight_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f14(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_flight_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_flight_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=arg[1]? arg[1][10] : 0;
+  a2=arg[0]? arg[0][6] : 0;
+  a3=sin(a2);
+  a3=(a1*a3);
+  a3=(a0+a3);
+  a3=cos(a3);
+  a4=arg[1]? arg[1][4] : 0;
+  a3=(a3*a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][2] : 0;
+  a0=(a0*a4);
+  a0=(a3-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=cos(a2);
+  a1=(a1*a3);
+  a2=(a2*a1);
+  if (res[0]!=0) res[0][2]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f15(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_flight_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance:(x[7],p[14])->(g) */
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f16(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=arg[1]? arg[1][10] : 0;
+  a2=arg[0]? arg[0][6] : 0;
+  a3=sin(a2);
+  a3=(a1*a3);
+  a3=(a0+a3);
+  a3=cos(a3);
+  a4=arg[1]? arg[1][4] : 0;
+  a3=(a3*a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][2] : 0;
+  a0=(a0*a4);
+  a0=(a3-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=cos(a2);
+  a1=(a1*a3);
+  a2=(a2*a1);
+  if (res[0]!=0) res[0][2]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f18(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_slip_neg:(x[7],p[14])->(g) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f19(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f20(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=arg[1]? arg[1][10] : 0;
+  a2=arg[0]? arg[0][6] : 0;
+  a3=sin(a2);
+  a3=(a1*a3);
+  a3=(a0+a3);
+  a3=cos(a3);
+  a4=arg[1]? arg[1][4] : 0;
+  a3=(a3*a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][2] : 0;
+  a0=(a0*a4);
+  a0=(a3-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=cos(a2);
+  a1=(a1*a3);
+  a2=(a2*a1);
+  if (res[0]!=0) res[0][2]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f21(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_slip_pos:(x[7],p[14])->(g) */
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f22(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f23(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=arg[1]? arg[1][10] : 0;
+  a2=arg[0]? arg[0][6] : 0;
+  a3=sin(a2);
+  a3=(a1*a3);
+  a3=(a0+a3);
+  a3=cos(a3);
+  a4=arg[1]? arg[1][4] : 0;
+  a3=(a3*a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][2] : 0;
+  a0=(a0*a4);
+  a0=(a3-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=cos(a2);
+  a1=(a1*a3);
+  a2=(a2*a1);
+  if (res[0]!=0) res[0][2]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f24(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_flight:(x[7],p[14])->(g) */
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f25(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_flight_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f26(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_flight_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=cos(a0);
+  a2=arg[1]? arg[1][2] : 0;
+  a1=(a1*a2);
+  a2=arg[1]? arg[1][10] : 0;
+  a3=arg[0]? arg[0][6] : 0;
+  a4=sin(a3);
+  a4=(a2*a4);
+  a0=(a0+a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][4] : 0;
+  a0=(a0*a4);
+  a1=(a1-a0);
+  if (res[0]!=0) res[0][1]=a1;
+  a3=cos(a3);
+  a2=(a2*a0);
+  a3=(a3*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f27(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance:(x[7],p[14])->(g) */
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f28(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f29(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=cos(a0);
+  a2=arg[1]? arg[1][2] : 0;
+  a1=(a1*a2);
+  a2=arg[1]? arg[1][10] : 0;
+  a3=arg[0]? arg[0][6] : 0;
+  a4=sin(a3);
+  a4=(a2*a4);
+  a0=(a0+a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][4] : 0;
+  a0=(a0*a4);
+  a1=(a1-a0);
+  if (res[0]!=0) res[0][1]=a1;
+  a3=cos(a3);
+  a2=(a2*a0);
+  a3=(a3*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f30(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg:(x[7],p[14])->(g) */
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f31(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f32(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=cos(a0);
+  a2=arg[1]? arg[1][2] : 0;
+  a1=(a1*a2);
+  a2=arg[1]? arg[1][10] : 0;
+  a3=arg[0]? arg[0][6] : 0;
+  a4=sin(a3);
+  a4=(a2*a4);
+  a0=(a0+a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][4] : 0;
+  a0=(a0*a4);
+  a1=(a1-a0);
+  if (res[0]!=0) res[0][1]=a1;
+  a3=cos(a3);
+  a2=(a2*a0);
+  a3=(a3*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f33(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos:(x[7],p[14])->(g) */
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f34(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f35(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=cos(a0);
+  a2=arg[1]? arg[1][2] : 0;
+  a1=(a1*a2);
+  a2=arg[1]? arg[1][10] : 0;
+  a3=arg[0]? arg[0][6] : 0;
+  a4=sin(a3);
+  a4=(a2*a4);
+  a0=(a0+a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][4] : 0;
+  a0=(a0*a4);
+  a1=(a1-a0);
+  if (res[0]!=0) res[0][1]=a1;
+  a3=cos(a3);
+  a2=(a2*a0);
+  a3=(a3*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f36(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_fall_back:(x[7],p[14])->(g) */
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2701,7 +5405,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_alloc_mem(void) {
@@ -2787,8 +5491,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_guard_fall_back_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_fall_back_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2800,7 +5504,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac_alloc_mem(void) {
@@ -2865,7 +5569,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_jac_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2886,8 +5590,2476 @@ CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_guard_impact:(x[7],p[13])->(g) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_flight:(x[7],p[14])->(g) */
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f39(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_flight_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_flight_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f40(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_flight_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_flight_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f41(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_flight_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance:(x[7],p[14])->(g) */
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f42(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f43(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f44(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg:(x[7],p[14])->(g) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f45(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f46(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f47(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos:(x[7],p[14])->(g) */
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f48(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f49(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f50(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_flight:(x[7],p[14])->(g) */
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f51(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f52(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f53(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance:(x[7],p[14])->(g) */
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f54(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f55(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f56(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg:(x[7],p[14])->(g) */
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f57(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f58(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f59(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos:(x[7],p[14])->(g) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f60(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][12] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f61(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f62(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact:(x[7],p[14])->(g) */
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2900,7 +8072,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f63(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_alloc_mem(void) {
@@ -2986,8 +8158,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_guard_impact_enabled:(x[7],p[13])->(conditions[2]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_enabled:(x[7],p[14])->(conditions[2]) */
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3070,7 +8242,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f64(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled_alloc_mem(void) {
@@ -3135,7 +8307,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_enabled_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -3156,8 +8328,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_guard_impact_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3169,7 +8341,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f65(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac_alloc_mem(void) {
@@ -3234,7 +8406,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_jac_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3255,8 +8427,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_guard_impact_pulls:(x[7],p[13])->(g) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_pulls:(x[7],p[14])->(g) */
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3269,7 +8441,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f66(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_alloc_mem(void) {
@@ -3355,8 +8527,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_guard_impact_pulls_enabled:(x[7],p[13])->(conditions) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_pulls_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3430,7 +8602,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f67(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled_alloc_mem(void) {
@@ -3516,8 +8688,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_guard_impact_pulls_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_pulls_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3529,7 +8701,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f68(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac_alloc_mem(void) {
@@ -3594,7 +8766,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_jac_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3615,8 +8787,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_guard_impact_slip_neg:(x[7],p[13])->(g) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_neg:(x[7],p[14])->(g) */
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3629,7 +8801,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f69(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_alloc_mem(void) {
@@ -3715,8 +8887,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_impact_slip_neg_enabled:(x[7],p[13])->(conditions) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_neg_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3798,7 +8970,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f70(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled_alloc_mem(void) {
@@ -3884,8 +9056,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_impact_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -3897,7 +9069,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f71(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac_alloc_mem(void) {
@@ -3962,7 +9134,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3983,8 +9155,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_guard_impact_slip_pos:(x[7],p[13])->(g) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_pos:(x[7],p[14])->(g) */
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3997,7 +9169,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f72(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_alloc_mem(void) {
@@ -4083,8 +9255,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_impact_slip_pos_enabled:(x[7],p[13])->(conditions) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_pos_enabled:(x[7],p[14])->(conditions) */
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4165,7 +9337,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f73(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled_alloc_mem(void) {
@@ -4251,8 +9423,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_impact_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -4264,7 +9436,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f74(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac_alloc_mem(void) {
@@ -4329,7 +9501,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -4350,8 +9522,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_guard_motor_phase:(x[7],p[13])->(g) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase:(x[7],p[14])->(g) */
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4363,7 +9535,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f75(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_alloc_mem(void) {
@@ -4449,8 +9621,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_guard_motor_phase_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4462,7 +9634,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f76(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac_alloc_mem(void) {
@@ -4527,7 +9699,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -4548,8 +9720,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_neg:(x[7],p[13])->(g) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_neg:(x[7],p[14])->(g) */
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4561,7 +9733,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f77(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_alloc_mem(void) {
@@ -4647,8 +9819,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4660,7 +9832,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f78(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -4725,7 +9897,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_neg_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -4746,8 +9918,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_pos:(x[7],p[13])->(g) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_pos:(x[7],p[14])->(g) */
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4759,7 +9931,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f79(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_alloc_mem(void) {
@@ -4845,8 +10017,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4858,7 +10030,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f80(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -4923,7 +10095,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_pos_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -4944,8 +10116,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_release:(x[7],p[13])->(g) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release:(x[7],p[14])->(g) */
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5079,7 +10251,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f81(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_alloc_mem(void) {
@@ -5165,8 +10337,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_guard_release_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5361,7 +10533,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f82(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_jac_alloc_mem(void) {
@@ -5426,7 +10598,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_jac_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -5447,8 +10619,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_jac_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_neg:(x[7],p[13])->(g) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_neg:(x[7],p[14])->(g) */
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5738,7 +10910,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f83(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_alloc_mem(void) {
@@ -5824,8 +10996,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_neg_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6503,7 +11675,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f84(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -6568,7 +11740,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_neg_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -6589,8 +11761,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_pos:(x[7],p[13])->(g) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_pos:(x[7],p[14])->(g) */
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6880,7 +12052,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f85(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_alloc_mem(void) {
@@ -6966,8 +12138,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_pos_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7645,7 +12817,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f86(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -7710,7 +12882,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_pos_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -7731,8 +12903,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_stance_painleve_flight_consistent:(x[7],p[13])->(g) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_painleve_flight_consistent:(x[7],p[14])->(g) */
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7921,7 +13093,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f87(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_alloc_mem(void) {
@@ -8007,8 +13179,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_work_bytes
   return 0;
 }
 
-/* dsac_guard_stance_painleve_flight_consistent_enabled:(x[7],p[13])->(conditions[2]) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_painleve_flight_consistent_enabled:(x[7],p[14])->(conditions[2]) */
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8017,14 +13189,14 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=(1./a0);
   if (res[0]!=0) res[0][0]=a0;
   a0=-1.5000000000000000e+00;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][13] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][1]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f88(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_enabled_alloc_mem(void) {
@@ -8089,7 +13261,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consist
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consistent_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -8110,8 +13282,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_enabled_wo
   return 0;
 }
 
-/* dsac_guard_stance_painleve_flight_consistent_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_painleve_flight_consistent_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8461,7 +13633,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f89(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_jac_alloc_mem(void) {
@@ -8526,7 +13698,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consist
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consistent_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -8547,8 +13719,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_jac_work_b
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins:(x[7],p[13])->(g) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_begins:(x[7],p[14])->(g) */
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8714,7 +13886,7 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
+  return casadi_f90(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_alloc_mem(void) {
@@ -8800,8 +13972,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins_enabled:(x[7],p[13])->(conditions[2]) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_begins_enabled:(x[7],p[14])->(conditions[2]) */
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8874,7 +14046,7 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f91(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_alloc_mem(void) {
@@ -8939,7 +14111,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -8960,8 +14132,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_begins_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9205,7 +14377,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f92(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -9270,7 +14442,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -9291,8 +14463,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve:(x[7],p[13])->(g) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve:(x[7],p[14])->(g) */
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9458,7 +14630,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f93(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_alloc_mem(void) {
@@ -9544,8 +14716,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_enabled:(x[7],p[13])->(conditions[3]) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_enabled:(x[7],p[14])->(conditions[3]) */
+static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9616,14 +14788,14 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(-a04);
   if (res[0]!=0) res[0][1]=a04;
   a04=5.0000000000000000e-01;
-  a05=arg[1]? arg[1][12] : 0;
+  a05=arg[1]? arg[1][13] : 0;
   a04=(a04-a05);
   if (res[0]!=0) res[0][2]=a04;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f46(arg, res, iw, w, mem);
+  return casadi_f94(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_alloc_mem(void) {
@@ -9709,8 +14881,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
-static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9954,7 +15126,7 @@ static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f47(arg, res, iw, w, mem);
+  return casadi_f95(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_alloc_mem(void) {
@@ -10019,7 +15191,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -10040,8 +15212,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_leaves:(x[7],p[13])->(g) */
-static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_leaves:(x[7],p[14])->(g) */
+static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10207,7 +15379,7 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f48(arg, res, iw, w, mem);
+  return casadi_f96(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_alloc_mem(void) {
@@ -10293,8 +15465,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_leaves_enabled:(x[7],p[13])->(conditions[3]) */
-static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_leaves_enabled:(x[7],p[14])->(conditions[3]) */
+static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10365,14 +15537,14 @@ static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(-a04);
   if (res[0]!=0) res[0][1]=a04;
   a04=-5.0000000000000000e-01;
-  a05=arg[1]? arg[1][12] : 0;
+  a05=arg[1]? arg[1][13] : 0;
   a04=(a04+a05);
   if (res[0]!=0) res[0][2]=a04;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f49(arg, res, iw, w, mem);
+  return casadi_f97(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_enabled_alloc_mem(void) {
@@ -10458,8 +15630,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_enabled_work
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_leaves_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
-static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_leaves_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10703,7 +15875,7 @@ static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f50(arg, res, iw, w, mem);
+  return casadi_f98(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_jac_alloc_mem(void) {
@@ -10768,7 +15940,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_leave
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_leaves_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -10789,8 +15961,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_jac_work_byt
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses:(x[7],p[13])->(g) */
-static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_reverses:(x[7],p[14])->(g) */
+static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10801,7 +15973,7 @@ static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f51(arg, res, iw, w, mem);
+  return casadi_f99(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_alloc_mem(void) {
@@ -10887,8 +16059,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses_enabled:(x[7],p[13])->(conditions[2]) */
-static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_reverses_enabled:(x[7],p[14])->(conditions[2]) */
+static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11180,7 +16352,7 @@ static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f52(arg, res, iw, w, mem);
+  return casadi_f100(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_alloc_mem(void) {
@@ -11245,7 +16417,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -11266,8 +16438,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_reverses_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -11279,7 +16451,7 @@ static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f53(arg, res, iw, w, mem);
+  return casadi_f101(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -11344,7 +16516,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -11365,8 +16537,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_sticks:(x[7],p[13])->(g) */
-static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_sticks:(x[7],p[14])->(g) */
+static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11377,7 +16549,7 @@ static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f54(arg, res, iw, w, mem);
+  return casadi_f102(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_alloc_mem(void) {
@@ -11463,8 +16635,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_sticks_enabled:(x[7],p[13])->(conditions[2]) */
-static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_sticks_enabled:(x[7],p[14])->(conditions[2]) */
+static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11633,7 +16805,7 @@ static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f55(arg, res, iw, w, mem);
+  return casadi_f103(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_alloc_mem(void) {
@@ -11698,7 +16870,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -11719,8 +16891,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_sticks_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_sticks_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -11732,7 +16904,7 @@ static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f56(arg, res, iw, w, mem);
+  return casadi_f104(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -11797,7 +16969,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -11818,8 +16990,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_stops_inconsistently:(x[7],p[13])->(g) */
-static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_stops_inconsistently:(x[7],p[14])->(g) */
+static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11830,7 +17002,7 @@ static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f57(arg, res, iw, w, mem);
+  return casadi_f105(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_alloc_mem(void) {
@@ -11916,8 +17088,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_work_by
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_stops_inconsistently_enabled:(x[7],p[13])->(conditions[2]) */
-static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_stops_inconsistently_enabled:(x[7],p[14])->(conditions[2]) */
+static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12221,7 +17393,7 @@ static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f58(arg, res, iw, w, mem);
+  return casadi_f106(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled_alloc_mem(void) {
@@ -12286,7 +17458,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -12307,8 +17479,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -12320,7 +17492,7 @@ static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f59(arg, res, iw, w, mem);
+  return casadi_f107(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
@@ -12385,7 +17557,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -12406,8 +17578,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_wor
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins:(x[7],p[13])->(g) */
-static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins:(x[7],p[14])->(g) */
+static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12573,7 +17745,7 @@ static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f60(arg, res, iw, w, mem);
+  return casadi_f108(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_alloc_mem(void) {
@@ -12659,8 +17831,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins_enabled:(x[7],p[13])->(conditions[2]) */
-static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins_enabled:(x[7],p[14])->(conditions[2]) */
+static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12733,7 +17905,7 @@ static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f61(arg, res, iw, w, mem);
+  return casadi_f109(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_alloc_mem(void) {
@@ -12798,7 +17970,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -12819,8 +17991,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
-static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13064,7 +18236,7 @@ static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f62(arg, res, iw, w, mem);
+  return casadi_f110(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -13129,7 +18301,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -13150,8 +18322,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve:(x[7],p[13])->(g) */
-static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve:(x[7],p[14])->(g) */
+static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13317,7 +18489,7 @@ static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f63(arg, res, iw, w, mem);
+  return casadi_f111(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_alloc_mem(void) {
@@ -13403,8 +18575,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_enabled:(x[7],p[13])->(conditions[3]) */
-static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_enabled:(x[7],p[14])->(conditions[3]) */
+static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13475,14 +18647,14 @@ static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(-a04);
   if (res[0]!=0) res[0][1]=a04;
   a04=5.0000000000000000e-01;
-  a05=arg[1]? arg[1][12] : 0;
+  a05=arg[1]? arg[1][13] : 0;
   a04=(a04-a05);
   if (res[0]!=0) res[0][2]=a04;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f64(arg, res, iw, w, mem);
+  return casadi_f112(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_alloc_mem(void) {
@@ -13568,8 +18740,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
-static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13813,7 +18985,7 @@ static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f65(arg, res, iw, w, mem);
+  return casadi_f113(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_alloc_mem(void) {
@@ -13878,7 +19050,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -13899,8 +19071,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_leaves:(x[7],p[13])->(g) */
-static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_leaves:(x[7],p[14])->(g) */
+static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14066,7 +19238,7 @@ static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f66(arg, res, iw, w, mem);
+  return casadi_f114(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_alloc_mem(void) {
@@ -14152,8 +19324,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_leaves_enabled:(x[7],p[13])->(conditions[3]) */
-static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_leaves_enabled:(x[7],p[14])->(conditions[3]) */
+static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14224,14 +19396,14 @@ static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(-a04);
   if (res[0]!=0) res[0][1]=a04;
   a04=-5.0000000000000000e-01;
-  a05=arg[1]? arg[1][12] : 0;
+  a05=arg[1]? arg[1][13] : 0;
   a04=(a04+a05);
   if (res[0]!=0) res[0][2]=a04;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f67(arg, res, iw, w, mem);
+  return casadi_f115(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_enabled_alloc_mem(void) {
@@ -14317,8 +19489,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_enabled_work
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_leaves_jac:(x[7],p[13])->(dg_dx[1x7,3nz]) */
-static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_leaves_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
+static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14562,7 +19734,7 @@ static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f68(arg, res, iw, w, mem);
+  return casadi_f116(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_jac_alloc_mem(void) {
@@ -14627,7 +19799,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_leave
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_leaves_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -14648,8 +19820,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_jac_work_byt
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses:(x[7],p[13])->(g) */
-static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_reverses:(x[7],p[14])->(g) */
+static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14660,7 +19832,7 @@ static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f69(arg, res, iw, w, mem);
+  return casadi_f117(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_alloc_mem(void) {
@@ -14746,8 +19918,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses_enabled:(x[7],p[13])->(conditions[2]) */
-static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_reverses_enabled:(x[7],p[14])->(conditions[2]) */
+static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15040,7 +20212,7 @@ static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f70(arg, res, iw, w, mem);
+  return casadi_f118(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_alloc_mem(void) {
@@ -15105,7 +20277,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -15126,8 +20298,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_reverses_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -15139,7 +20311,7 @@ static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f71(arg, res, iw, w, mem);
+  return casadi_f119(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -15204,7 +20376,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15225,8 +20397,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_sticks:(x[7],p[13])->(g) */
-static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_sticks:(x[7],p[14])->(g) */
+static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15237,7 +20409,7 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f72(arg, res, iw, w, mem);
+  return casadi_f120(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_alloc_mem(void) {
@@ -15323,8 +20495,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_sticks_enabled:(x[7],p[13])->(conditions[2]) */
-static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_sticks_enabled:(x[7],p[14])->(conditions[2]) */
+static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15493,7 +20665,7 @@ static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f73(arg, res, iw, w, mem);
+  return casadi_f121(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_alloc_mem(void) {
@@ -15558,7 +20730,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -15579,8 +20751,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_sticks_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_sticks_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -15592,7 +20764,7 @@ static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f74(arg, res, iw, w, mem);
+  return casadi_f122(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -15657,7 +20829,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15678,8 +20850,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_stops_inconsistently:(x[7],p[13])->(g) */
-static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_stops_inconsistently:(x[7],p[14])->(g) */
+static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15690,7 +20862,7 @@ static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f75(arg, res, iw, w, mem);
+  return casadi_f123(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_alloc_mem(void) {
@@ -15776,8 +20948,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_work_by
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_stops_inconsistently_enabled:(x[7],p[13])->(conditions[2]) */
-static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_stops_inconsistently_enabled:(x[7],p[14])->(conditions[2]) */
+static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16082,7 +21254,7 @@ static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f76(arg, res, iw, w, mem);
+  return casadi_f124(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled_alloc_mem(void) {
@@ -16147,7 +21319,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -16168,8 +21340,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[13])->(dg_dx[1x7,1nz]) */
-static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
+static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -16181,7 +21353,7 @@ static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f77(arg, res, iw, w, mem);
+  return casadi_f125(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
@@ -16246,7 +21418,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -16267,8 +21439,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_wor
   return 0;
 }
 
-/* dsac_params_to_groups:(p[13])->(groups[10]) */
-static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_params_to_groups:(p[14])->(groups[11]) */
+static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16309,11 +21481,13 @@ static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][8]=a3;
   a3=arg[0]? arg[0][12] : 0;
   if (res[0]!=0) res[0][9]=a3;
+  a3=arg[0]? arg[0][13] : 0;
+  if (res[0]!=0) res[0][10]=a3;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f78(arg, res, iw, w, mem);
+  return casadi_f126(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups_alloc_mem(void) {
@@ -16397,8 +21571,8 @@ CASADI_SYMBOL_EXPORT int dsac_params_to_groups_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_reset_impact:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16494,7 +21668,7 @@ static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f79(arg, res, iw, w, mem);
+  return casadi_f127(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_alloc_mem(void) {
@@ -16580,8 +21754,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_reset_impact_jac:(x[7],p[13])->(dxplus_dx[7x7,9nz]) */
-static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_jac:(x[7],p[14])->(dxplus_dx[7x7,9nz]) */
+static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16726,7 +21900,7 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f80(arg, res, iw, w, mem);
+  return casadi_f128(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_alloc_mem(void) {
@@ -16791,7 +21965,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_jac_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -16812,8 +21986,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_reset_impact_slip_neg:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_neg:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17043,7 +22217,7 @@ static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f81(arg, res, iw, w, mem);
+  return casadi_f129(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_alloc_mem(void) {
@@ -17129,8 +22303,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_impact_slip_neg_jac:(x[7],p[13])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_neg_jac:(x[7],p[14])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18049,7 +23223,7 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f82(arg, res, iw, w, mem);
+  return casadi_f130(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_alloc_mem(void) {
@@ -18114,7 +23288,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -18135,8 +23309,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_reset_impact_slip_pos:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_pos:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18366,7 +23540,7 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f83(arg, res, iw, w, mem);
+  return casadi_f131(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_alloc_mem(void) {
@@ -18452,8 +23626,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_impact_slip_pos_jac:(x[7],p[13])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_pos_jac:(x[7],p[14])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19372,7 +24546,7 @@ static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f84(arg, res, iw, w, mem);
+  return casadi_f132(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_alloc_mem(void) {
@@ -19437,7 +24611,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -19458,8 +24632,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_reset_motor_phase:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19482,7 +24656,7 @@ static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f85(arg, res, iw, w, mem);
+  return casadi_f133(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_alloc_mem(void) {
@@ -19568,8 +24742,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_reset_motor_phase_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -19587,7 +24761,7 @@ static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f86(arg, res, iw, w, mem);
+  return casadi_f134(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_alloc_mem(void) {
@@ -19652,7 +24826,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -19673,8 +24847,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_neg:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_neg:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19697,7 +24871,7 @@ static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f87(arg, res, iw, w, mem);
+  return casadi_f135(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_alloc_mem(void) {
@@ -19783,8 +24957,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_neg_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_neg_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -19802,7 +24976,7 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f88(arg, res, iw, w, mem);
+  return casadi_f136(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -19867,7 +25041,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_neg_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -19888,8 +25062,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_pos:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_pos:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19912,7 +25086,7 @@ static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f89(arg, res, iw, w, mem);
+  return casadi_f137(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_alloc_mem(void) {
@@ -19998,8 +25172,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_pos_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_pos_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -20017,7 +25191,7 @@ static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f90(arg, res, iw, w, mem);
+  return casadi_f138(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -20082,7 +25256,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_pos_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -20103,8 +25277,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_reset_release:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20127,7 +25301,7 @@ static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f91(arg, res, iw, w, mem);
+  return casadi_f139(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_alloc_mem(void) {
@@ -20213,8 +25387,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_reset_release_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -20232,7 +25406,7 @@ static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f92(arg, res, iw, w, mem);
+  return casadi_f140(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_alloc_mem(void) {
@@ -20297,7 +25471,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_jac_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -20318,8 +25492,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_neg:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_neg:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20541,7 +25715,7 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f93(arg, res, iw, w, mem);
+  return casadi_f141(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_alloc_mem(void) {
@@ -20627,8 +25801,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_neg_jac:(x[7],p[13])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_neg_jac:(x[7],p[14])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21534,7 +26708,7 @@ static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f94(arg, res, iw, w, mem);
+  return casadi_f142(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -21599,7 +26773,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_neg_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -21620,8 +26794,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_pos:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_pos:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21843,7 +27017,7 @@ static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f95(arg, res, iw, w, mem);
+  return casadi_f143(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_alloc_mem(void) {
@@ -21929,8 +27103,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_pos_jac:(x[7],p[13])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_pos_jac:(x[7],p[14])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22836,7 +28010,7 @@ static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f96(arg, res, iw, w, mem);
+  return casadi_f144(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -22901,7 +28075,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_pos_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -22922,8 +28096,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_stance_painleve_flight_consistent:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_painleve_flight_consistent:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22946,7 +28120,7 @@ static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f97(arg, res, iw, w, mem);
+  return casadi_f145(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_alloc_mem(void) {
@@ -23032,8 +28206,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_work_bytes
   return 0;
 }
 
-/* dsac_reset_stance_painleve_flight_consistent_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_painleve_flight_consistent_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23051,7 +28225,7 @@ static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f98(arg, res, iw, w, mem);
+  return casadi_f146(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_jac_alloc_mem(void) {
@@ -23116,7 +28290,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_painleve_flight_consist
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_painleve_flight_consistent_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -23137,8 +28311,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_jac_work_b
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_begins:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_begins:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23161,7 +28335,7 @@ static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f99(arg, res, iw, w, mem);
+  return casadi_f147(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_alloc_mem(void) {
@@ -23247,8 +28421,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_begins_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_begins_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23266,7 +28440,7 @@ static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f100(arg, res, iw, w, mem);
+  return casadi_f148(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -23331,7 +28505,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -23352,8 +28526,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_painleve_leaves:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_painleve_leaves:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23376,7 +28550,7 @@ static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f101(arg, res, iw, w, mem);
+  return casadi_f149(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_alloc_mem(void) {
@@ -23462,8 +28636,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_work_bytes(c
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_painleve_leaves_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_painleve_leaves_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23481,7 +28655,7 @@ static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f102(arg, res, iw, w, mem);
+  return casadi_f150(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_jac_alloc_mem(void) {
@@ -23546,7 +28720,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_painleve_leave
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_painleve_leaves_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -23567,8 +28741,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_jac_work_byt
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_reverses:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_reverses:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23591,7 +28765,7 @@ static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f103(arg, res, iw, w, mem);
+  return casadi_f151(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_alloc_mem(void) {
@@ -23677,8 +28851,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_reverses_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_reverses_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23696,7 +28870,7 @@ static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f104(arg, res, iw, w, mem);
+  return casadi_f152(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -23761,7 +28935,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -23782,8 +28956,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_sticks:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_sticks:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23806,7 +28980,7 @@ static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f105(arg, res, iw, w, mem);
+  return casadi_f153(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_alloc_mem(void) {
@@ -23892,8 +29066,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_sticks_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_sticks_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -23911,7 +29085,7 @@ static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f106(arg, res, iw, w, mem);
+  return casadi_f154(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -23976,7 +29150,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -23997,8 +29171,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_begins:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_begins:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24021,7 +29195,7 @@ static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f107(arg, res, iw, w, mem);
+  return casadi_f155(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_alloc_mem(void) {
@@ -24107,8 +29281,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_begins_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_begins_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24126,7 +29300,7 @@ static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f108(arg, res, iw, w, mem);
+  return casadi_f156(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -24191,7 +29365,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -24212,8 +29386,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_painleve_leaves:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_painleve_leaves:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24236,7 +29410,7 @@ static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f109(arg, res, iw, w, mem);
+  return casadi_f157(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_alloc_mem(void) {
@@ -24322,8 +29496,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_work_bytes(c
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_painleve_leaves_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_painleve_leaves_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24341,7 +29515,7 @@ static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f110(arg, res, iw, w, mem);
+  return casadi_f158(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_jac_alloc_mem(void) {
@@ -24406,7 +29580,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_painleve_leave
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_painleve_leaves_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -24427,8 +29601,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_jac_work_byt
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_reverses:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_reverses:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24451,7 +29625,7 @@ static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f111(arg, res, iw, w, mem);
+  return casadi_f159(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_alloc_mem(void) {
@@ -24537,8 +29711,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_reverses_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_reverses_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24556,7 +29730,7 @@ static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f112(arg, res, iw, w, mem);
+  return casadi_f160(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -24621,7 +29795,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -24642,8 +29816,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_sticks:(x[7],p[13])->(x_plus[7]) */
-static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_sticks:(x[7],p[14])->(x_plus[7]) */
+static int casadi_f161(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24666,7 +29840,7 @@ static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f113(arg, res, iw, w, mem);
+  return casadi_f161(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_alloc_mem(void) {
@@ -24752,8 +29926,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_sticks_jac:(x[7],p[13])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_sticks_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f162(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24771,7 +29945,7 @@ static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f114(arg, res, iw, w, mem);
+  return casadi_f162(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -24836,7 +30010,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s18;
     default: return 0;
   }
 }
@@ -24857,8 +30031,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_scales:(p[13])->(length_time_mass[3]) */
-static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_scales:(p[14])->(length_time_mass[3]) */
+static int casadi_f163(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24876,7 +30050,7 @@ static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f115(arg, res, iw, w, mem);
+  return casadi_f163(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales_alloc_mem(void) {
@@ -24960,8 +30134,8 @@ CASADI_SYMBOL_EXPORT int dsac_scales_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* dsac_section_phase_from_state:(x[7],p[13])->(s[2]) */
-static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_from_state:(x[7],p[14])->(s[2]) */
+static int casadi_f164(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24974,7 +30148,7 @@ static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f116(arg, res, iw, w, mem);
+  return casadi_f164(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_alloc_mem(void) {
@@ -25039,7 +30213,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_from_state_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_from_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -25060,8 +30234,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_section_phase_search_box:(p[13])->(low[2],high[2]) */
-static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_search_box:(p[14])->(low[2],high[2]) */
+static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25081,7 +30255,7 @@ static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f117(arg, res, iw, w, mem);
+  return casadi_f165(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_alloc_mem(void) {
@@ -25145,8 +30319,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_search_box_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_search_box_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s10;
+    case 0: return casadi_s12;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -25167,8 +30341,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_section_phase_to_state:(s[2],p[13])->(x[7]) */
-static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_to_state:(s[2],p[14])->(x[7]) */
+static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25190,7 +30364,7 @@ static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f118(arg, res, iw, w, mem);
+  return casadi_f166(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_alloc_mem(void) {
@@ -25247,7 +30421,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_phase_to_state_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_to_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s12;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -25276,8 +30450,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_section_release_from_state:(x[7],p[13])->(s[3]) */
-static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_from_state:(x[7],p[14])->(s[3]) */
+static int casadi_f167(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25292,7 +30466,7 @@ static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f119(arg, res, iw, w, mem);
+  return casadi_f167(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_alloc_mem(void) {
@@ -25378,8 +30552,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_section_release_search_box:(p[13])->(low[3],high[3]) */
-static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_search_box:(p[14])->(low[3],high[3]) */
+static int casadi_f168(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25403,7 +30577,7 @@ static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f120(arg, res, iw, w, mem);
+  return casadi_f168(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_alloc_mem(void) {
@@ -25489,8 +30663,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_section_release_sliding_from_state:(x[7],p[13])->(s[4]) */
-static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_from_state:(x[7],p[14])->(s[4]) */
+static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25507,7 +30681,7 @@ static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f121(arg, res, iw, w, mem);
+  return casadi_f169(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_alloc_mem(void) {
@@ -25572,7 +30746,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_from_state_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_from_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s19;
     default: return 0;
   }
 }
@@ -25593,8 +30767,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_work_bytes(casa
   return 0;
 }
 
-/* dsac_section_release_sliding_search_box:(p[13])->(low[4],high[4]) */
-static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_search_box:(p[14])->(low[4],high[4]) */
+static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25627,7 +30801,7 @@ static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f122(arg, res, iw, w, mem);
+  return casadi_f170(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_alloc_mem(void) {
@@ -25691,8 +30865,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_search_box_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_search_box_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
-    case 1: return casadi_s17;
+    case 0: return casadi_s19;
+    case 1: return casadi_s19;
     default: return 0;
   }
 }
@@ -25713,8 +30887,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_work_bytes(casa
   return 0;
 }
 
-/* dsac_section_release_sliding_to_state:(s[4],p[13])->(x[7]) */
-static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_to_state:(s[4],p[14])->(x[7]) */
+static int casadi_f171(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25737,7 +30911,7 @@ static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f123(arg, res, iw, w, mem);
+  return casadi_f171(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_alloc_mem(void) {
@@ -25794,7 +30968,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_release_sliding_to_state_name_out(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_to_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s19;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -25823,8 +30997,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_work_bytes(casadi
   return 0;
 }
 
-/* dsac_section_release_to_state:(s[3],p[13])->(x[7]) */
-static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_to_state:(s[3],p[14])->(x[7]) */
+static int casadi_f172(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25846,7 +31020,7 @@ static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f124(arg, res, iw, w, mem);
+  return casadi_f172(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_alloc_mem(void) {
@@ -25932,8 +31106,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_stance_base:(x[7],p[13])->(base[6]) */
-static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_base:(x[7],p[14])->(base[6]) */
+static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25954,7 +31128,7 @@ static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f125(arg, res, iw, w, mem);
+  return casadi_f173(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base_alloc_mem(void) {
@@ -26040,8 +31214,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_base_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_stance_bias:(x[7],p[13])->(h[3]) */
-static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_bias:(x[7],p[14])->(h[3]) */
+static int casadi_f174(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26176,7 +31350,7 @@ static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f126(arg, res, iw, w, mem);
+  return casadi_f174(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias_alloc_mem(void) {
@@ -26262,8 +31436,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_bias_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_stance_contact_force:(x[7],p[13])->(lambda[2],lambda_nt[2]) */
-static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_contact_force:(x[7],p[14])->(lambda[2],lambda_nt[2]) */
+static int casadi_f175(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26429,7 +31603,7 @@ static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f127(arg, res, iw, w, mem);
+  return casadi_f175(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_alloc_mem(void) {
@@ -26495,8 +31669,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_contact_force_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s10;
+    case 0: return casadi_s12;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -26517,8 +31691,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_drawing:(x[7],p[13])->(points[10]) */
-static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_drawing:(x[7],p[14])->(points[10]) */
+static int casadi_f176(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26566,7 +31740,7 @@ static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f128(arg, res, iw, w, mem);
+  return casadi_f176(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_drawing_alloc_mem(void) {
@@ -26631,7 +31805,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_drawing_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s20;
     default: return 0;
   }
 }
@@ -26652,8 +31826,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_drawing_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_stance_energy:(x[7],p[13])->(E) */
-static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_energy:(x[7],p[14])->(E) */
+static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26813,7 +31987,7 @@ static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f129(arg, res, iw, w, mem);
+  return casadi_f177(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy_alloc_mem(void) {
@@ -26899,8 +32073,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_energy_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_stance_kinematics:(x[7],p[13])->(bodies[12]) */
-static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_kinematics:(x[7],p[14])->(bodies[12]) */
+static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26976,7 +32150,7 @@ static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f130(arg, res, iw, w, mem);
+  return casadi_f178(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_alloc_mem(void) {
@@ -27062,8 +32236,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_stance_mass_matrix:(x[7],p[13])->(M[3x3]) */
-static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_mass_matrix:(x[7],p[14])->(M[3x3]) */
+static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27131,7 +32305,7 @@ static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f131(arg, res, iw, w, mem);
+  return casadi_f179(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_alloc_mem(void) {
@@ -27217,8 +32391,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_stance_max_duration:(p[13])->(T_max) */
-static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_max_duration:(p[14])->(T_max) */
+static int casadi_f180(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27231,7 +32405,7 @@ static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f132(arg, res, iw, w, mem);
+  return casadi_f180(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_alloc_mem(void) {
@@ -27315,8 +32489,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_motor:(x[7],p[13])->(torque,power) */
-static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_motor:(x[7],p[14])->(torque,power) */
+static int casadi_f181(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27431,7 +32605,7 @@ static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f133(arg, res, iw, w, mem);
+  return casadi_f181(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor_alloc_mem(void) {
@@ -27519,8 +32693,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_motor_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_stance_rhs:(x[7],p[13])->(xdot[7]) */
-static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_rhs:(x[7],p[14])->(xdot[7]) */
+static int casadi_f182(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27626,7 +32800,7 @@ static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f134(arg, res, iw, w, mem);
+  return casadi_f182(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_alloc_mem(void) {
@@ -27712,8 +32886,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_stance_rhs_nd:(xhat[7],groups[10])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_rhs_nd:(xhat[7],groups[11])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f183(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27930,7 +33104,7 @@ static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f135(arg, res, iw, w, mem);
+  return casadi_f183(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_alloc_mem(void) {
@@ -27997,7 +33171,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_in(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s10;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -28018,8 +33192,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_stance_slip_neg_base:(x[7],p[13])->(base[6]) */
-static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_base:(x[7],p[14])->(base[6]) */
+static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28040,7 +33214,7 @@ static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f136(arg, res, iw, w, mem);
+  return casadi_f184(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_alloc_mem(void) {
@@ -28126,8 +33300,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_neg_bias:(x[7],p[13])->(h[3]) */
-static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_bias:(x[7],p[14])->(h[3]) */
+static int casadi_f185(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28262,7 +33436,7 @@ static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f137(arg, res, iw, w, mem);
+  return casadi_f185(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_alloc_mem(void) {
@@ -28348,8 +33522,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_neg_contact_force:(x[7],p[13])->(lambda[2],lambda_nt[2]) */
-static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_contact_force:(x[7],p[14])->(lambda[2],lambda_nt[2]) */
+static int casadi_f186(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28643,7 +33817,7 @@ static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f138(arg, res, iw, w, mem);
+  return casadi_f186(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_alloc_mem(void) {
@@ -28709,8 +33883,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_contact_force_sparsi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s10;
+    case 0: return casadi_s12;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -28731,8 +33905,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_stance_slip_neg_drawing:(x[7],p[13])->(points[10]) */
-static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_drawing:(x[7],p[14])->(points[10]) */
+static int casadi_f187(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28780,7 +33954,7 @@ static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f139(arg, res, iw, w, mem);
+  return casadi_f187(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_alloc_mem(void) {
@@ -28845,7 +34019,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_drawing_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s20;
     default: return 0;
   }
 }
@@ -28866,8 +34040,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_stance_slip_neg_energy:(x[7],p[13])->(E) */
-static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_energy:(x[7],p[14])->(E) */
+static int casadi_f188(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29027,7 +34201,7 @@ static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f140(arg, res, iw, w, mem);
+  return casadi_f188(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_alloc_mem(void) {
@@ -29113,8 +34287,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_neg_kinematics:(x[7],p[13])->(bodies[12]) */
-static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_kinematics:(x[7],p[14])->(bodies[12]) */
+static int casadi_f189(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29190,7 +34364,7 @@ static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f141(arg, res, iw, w, mem);
+  return casadi_f189(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_alloc_mem(void) {
@@ -29276,8 +34450,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_stance_slip_neg_mass_matrix:(x[7],p[13])->(M[3x3]) */
-static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_mass_matrix:(x[7],p[14])->(M[3x3]) */
+static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29345,7 +34519,7 @@ static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f142(arg, res, iw, w, mem);
+  return casadi_f190(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_alloc_mem(void) {
@@ -29431,8 +34605,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_slip_neg_max_duration:(p[13])->(T_max) */
-static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_max_duration:(p[14])->(T_max) */
+static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29445,7 +34619,7 @@ static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f143(arg, res, iw, w, mem);
+  return casadi_f191(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_alloc_mem(void) {
@@ -29529,8 +34703,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_stance_slip_neg_motor:(x[7],p[13])->(torque,power) */
-static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_motor:(x[7],p[14])->(torque,power) */
+static int casadi_f192(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29855,7 +35029,7 @@ static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f144(arg, res, iw, w, mem);
+  return casadi_f192(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_alloc_mem(void) {
@@ -29943,8 +35117,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_stance_slip_neg_rhs:(x[7],p[13])->(xdot[7]) */
-static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_rhs:(x[7],p[14])->(xdot[7]) */
+static int casadi_f193(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30254,7 +35428,7 @@ static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f145(arg, res, iw, w, mem);
+  return casadi_f193(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_alloc_mem(void) {
@@ -30340,8 +35514,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_slip_neg_rhs_nd:(xhat[7],groups[10])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_rhs_nd:(xhat[7],groups[11])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f194(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30687,7 +35861,7 @@ static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f146(arg, res, iw, w, mem);
+  return casadi_f194(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_alloc_mem(void) {
@@ -30754,7 +35928,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_nd_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s10;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -30775,8 +35949,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_neg_state_scale:(p[13])->(scale[7]) */
-static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_state_scale:(p[14])->(scale[7]) */
+static int casadi_f195(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30796,7 +35970,7 @@ static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f147(arg, res, iw, w, mem);
+  return casadi_f195(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_alloc_mem(void) {
@@ -30880,8 +36054,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_slip_pos_base:(x[7],p[13])->(base[6]) */
-static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_base:(x[7],p[14])->(base[6]) */
+static int casadi_f196(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30902,7 +36076,7 @@ static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f148(arg, res, iw, w, mem);
+  return casadi_f196(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_alloc_mem(void) {
@@ -30988,8 +36162,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_pos_bias:(x[7],p[13])->(h[3]) */
-static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_bias:(x[7],p[14])->(h[3]) */
+static int casadi_f197(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31124,7 +36298,7 @@ static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f149(arg, res, iw, w, mem);
+  return casadi_f197(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_alloc_mem(void) {
@@ -31210,8 +36384,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_pos_contact_force:(x[7],p[13])->(lambda[2],lambda_nt[2]) */
-static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_contact_force:(x[7],p[14])->(lambda[2],lambda_nt[2]) */
+static int casadi_f198(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31506,7 +36680,7 @@ static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f150(arg, res, iw, w, mem);
+  return casadi_f198(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_alloc_mem(void) {
@@ -31572,8 +36746,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_contact_force_sparsi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
-    case 1: return casadi_s10;
+    case 0: return casadi_s12;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -31594,8 +36768,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_stance_slip_pos_drawing:(x[7],p[13])->(points[10]) */
-static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_drawing:(x[7],p[14])->(points[10]) */
+static int casadi_f199(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31643,7 +36817,7 @@ static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f151(arg, res, iw, w, mem);
+  return casadi_f199(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_alloc_mem(void) {
@@ -31708,7 +36882,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_drawing_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s20;
     default: return 0;
   }
 }
@@ -31729,8 +36903,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_stance_slip_pos_energy:(x[7],p[13])->(E) */
-static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_energy:(x[7],p[14])->(E) */
+static int casadi_f200(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31890,7 +37064,7 @@ static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f152(arg, res, iw, w, mem);
+  return casadi_f200(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_alloc_mem(void) {
@@ -31976,8 +37150,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_pos_kinematics:(x[7],p[13])->(bodies[12]) */
-static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_kinematics:(x[7],p[14])->(bodies[12]) */
+static int casadi_f201(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -32053,7 +37227,7 @@ static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f153(arg, res, iw, w, mem);
+  return casadi_f201(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_alloc_mem(void) {
@@ -32139,8 +37313,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_stance_slip_pos_mass_matrix:(x[7],p[13])->(M[3x3]) */
-static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_mass_matrix:(x[7],p[14])->(M[3x3]) */
+static int casadi_f202(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -32208,7 +37382,7 @@ static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f154(arg, res, iw, w, mem);
+  return casadi_f202(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_alloc_mem(void) {
@@ -32294,8 +37468,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_slip_pos_max_duration:(p[13])->(T_max) */
-static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_max_duration:(p[14])->(T_max) */
+static int casadi_f203(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -32308,7 +37482,7 @@ static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f155(arg, res, iw, w, mem);
+  return casadi_f203(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_alloc_mem(void) {
@@ -32392,8 +37566,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_stance_slip_pos_motor:(x[7],p[13])->(torque,power) */
-static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_motor:(x[7],p[14])->(torque,power) */
+static int casadi_f204(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -32718,7 +37892,7 @@ static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f156(arg, res, iw, w, mem);
+  return casadi_f204(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_alloc_mem(void) {
@@ -32806,8 +37980,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_stance_slip_pos_rhs:(x[7],p[13])->(xdot[7]) */
-static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_rhs:(x[7],p[14])->(xdot[7]) */
+static int casadi_f205(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -33117,7 +38291,7 @@ static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f157(arg, res, iw, w, mem);
+  return casadi_f205(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_alloc_mem(void) {
@@ -33203,8 +38377,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_slip_pos_rhs_nd:(xhat[7],groups[10])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_rhs_nd:(xhat[7],groups[11])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f206(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -33551,7 +38725,7 @@ static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f158(arg, res, iw, w, mem);
+  return casadi_f206(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_alloc_mem(void) {
@@ -33618,7 +38792,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_nd_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s10;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -33639,8 +38813,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_pos_state_scale:(p[13])->(scale[7]) */
-static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_state_scale:(p[14])->(scale[7]) */
+static int casadi_f207(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -33660,7 +38834,7 @@ static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f159(arg, res, iw, w, mem);
+  return casadi_f207(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_alloc_mem(void) {
@@ -33744,8 +38918,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_state_scale:(p[13])->(scale[7]) */
-static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_state_scale:(p[14])->(scale[7]) */
+static int casadi_f208(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -33765,7 +38939,7 @@ static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f160(arg, res, iw, w, mem);
+  return casadi_f208(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale_alloc_mem(void) {
