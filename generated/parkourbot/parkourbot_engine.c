@@ -251,6 +251,7 @@ typedef struct {
     int nx, nxa, ng, has_work, clock_index, timeout, n_contact, nq;
     fn_t f, fg, jac, guards, times, contact, mass, pre, rates;
     int guard_ids[PARKOURBOT_NG_MAX];
+    fn_t enabled;    /* per guard the least of its enabling conditions (model.json enabled_when) */
 } phase_info;
 
 static const phase_info PHASES[PARKOURBOT_N_PHASES] = {
@@ -258,12 +259,14 @@ static const phase_info PHASES[PARKOURBOT_N_PHASES] = {
       parkourbot_e_flight_f, parkourbot_e_flight_fg, FULL_ONLY(parkourbot_e_flight_jac), parkourbot_e_flight_guards,
       FULL_ONLY(parkourbot_e_flight_times), NULL,
       FULL_ONLY(parkourbot_e_flight_mass), parkourbot_e_flight_pre, FULL_ONLY(parkourbot_e_flight_rates),
-      { 1, 3 } },
-    { 6, 6, 2, 0, -1, 2, 2, 2,
+      { 1, 4 },
+      NULL },
+    { 6, 6, 3, 0, -1, 2, 2, 2,
       parkourbot_e_stance_f, parkourbot_e_stance_fg, FULL_ONLY(parkourbot_e_stance_jac), parkourbot_e_stance_guards,
       FULL_ONLY(parkourbot_e_stance_times), FULL_ONLY(parkourbot_e_stance_contact),
       FULL_ONLY(parkourbot_e_stance_mass), parkourbot_e_stance_pre, FULL_ONLY(parkourbot_e_stance_rates),
-      { 0, 2 } }
+      { 0, 2, 3 },
+      parkourbot_e_stance_enabled }
 };
 
 typedef struct {
@@ -285,8 +288,10 @@ static const guard_info GUARDS[PARKOURBOT_N_GUARDS] = {
       FULL_ONLY(parkourbot_e_guard_fall_back_jac), NULL, NULL, 1 },  /* fall_back */
     { 1, 1, 1, 0, -1, -1, 0,
       FULL_ONLY(parkourbot_e_guard_liftoff_jac), parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac), 2 },  /* liftoff */
+    { 1, 2, 1, 0, -1, -1, 0,
+      FULL_ONLY(parkourbot_e_guard_liftoff_unloaded_jac), parkourbot_e_reset_liftoff_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_jac), 3 },  /* liftoff_unloaded */
     { 0, 1, 1, 1, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_touchdown_jac), parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 3 }  /* touchdown */
+      FULL_ONLY(parkourbot_e_guard_touchdown_jac), parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 4 }  /* touchdown */
 };
 
 #ifndef PARKOURBOT_RT_ONLY
@@ -296,7 +301,7 @@ typedef struct {
 } section_info;
 
 static const section_info SECTIONS[PARKOURBOT_N_SECTIONS] = {
-    { 3, 1, 2, -1, parkourbot_e_section_touchdown_to, parkourbot_e_section_touchdown_from }
+    { 4, 1, 2, -1, parkourbot_e_section_touchdown_to, parkourbot_e_section_touchdown_from }
 };
 #endif
 
@@ -326,6 +331,7 @@ const char* const parkourbot_param_names[PARKOURBOT_NP] = {
     "psi0",
     "zeta0_hat",
     "c_t",
+    "liftoff_reading",
     "sweep"
 };
 const casadi_real parkourbot_param_defaults[PARKOURBOT_NP] = {
@@ -339,6 +345,7 @@ const casadi_real parkourbot_param_defaults[PARKOURBOT_NP] = {
     0.5235987755982988,
     0.93,
     1.54,
+    0.0,
     0.0
 };
 const char* const parkourbot_phase_names[PARKOURBOT_N_PHASES] = {
@@ -350,6 +357,7 @@ const char* const parkourbot_guard_names[PARKOURBOT_N_GUARDS] = {
     "collapse",
     "fall_back",
     "liftoff",
+    "liftoff_unloaded",
     "touchdown"
 };
 const char* const parkourbot_section_names[PARKOURBOT_N_SECTIONS] = {
@@ -423,7 +431,7 @@ static int all_finite(const casadi_real* v, int n) {
 
 /* parameter rows: finite, or +inf where the spec's range admits it (a friction coefficient) */
 static int params_valid(const casadi_real* P, long n_rows) {
-    static const int inf_ok[PARKOURBOT_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0 };
+    static const int inf_ok[PARKOURBOT_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0 };
     long r;
     int i;
     for (r = 0; r < n_rows; r++)
@@ -703,6 +711,32 @@ static int starts_across(parkourbot_workspace* ws, const phase_info* ph, const c
 }
 #endif
 
+/* whether local guard li may fire at theta of the step on the dense output (all its enabling
+ * conditions > 0, as planner.sim.hybrid checks them at the located crossing) */
+static int enabled_at(parkourbot_workspace* ws, const phase_info* ph, const casadi_real* y, const casadi_real* p,
+                      int li, casadi_real theta) {
+    if (ph->enabled == NULL) return 1;
+    dense_eval(ws, ph->nxa, y, theta, ws->ytmp);
+    call1(ws, ph->enabled, ws->ytmp, p, ws->gtmp, NULL);
+    return ws->gtmp[li] > 0;
+}
+
+#ifndef PARKOURBOT_RT_ONLY
+/* whether a step with crossings has one of a guard that may fire there (the full engine's
+ * adaptive steps; the real-time stepper checks each located crossing) */
+static int enabled_crossing(parkourbot_workspace* ws, const phase_info* ph, const casadi_real* p, const int* active,
+                            casadi_real h) {
+    int i;
+    if (ph->enabled == NULL) return 1;
+    dense_prepare(ws, ph, ws->y, ws->ynew, h);
+    for (i = 0; i < ph->ng; i++)
+        if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)
+            && enabled_at(ws, ph, ws->y, p, i, locate(ws, ph, ws->y, p, i, ws->g[i], ws->gnew[i], 1, 60)))
+            return 1;
+    return 0;
+}
+#endif
+
 #ifndef PARKOURBOT_RT_ONLY
 /* worst |lambda_t| - mu max(-lambda_n, 0) over the contacts (the wall pushes with -lambda) */
 static casadi_real friction_violation(parkourbot_workspace* ws, const phase_info* ph, const casadi_real* x,
@@ -878,6 +912,7 @@ static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* o
         }
         for (i = 0; i < ph->ng; i++)
             if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = i;
+        if (hit >= 0 && !enabled_crossing(ws, ph, p, active, h)) hit = -1;
         for (i = 0; i < ph->ng; i++) graze_at[i] = -1;
         if (n_active > 0) {
             /* no event missed inside a step: a guard on its pre-crossing side at both ends whose
@@ -906,6 +941,7 @@ static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* o
             for (i = 0; i < ph->ng; i++) {
                 if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) {
                     casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], ws->gnew[i], 1, 60);
+                    if (!enabled_at(ws, ph, ws->y, p, i, th)) continue;
                     if (best < 0 || th < best) {
                         best = th;
                         which = i;
@@ -916,6 +952,7 @@ static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* o
                 if (active[i] && graze_at[i] >= 0) {
                     /* crossed before the extremum inside the step */
                     casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], graze_g[i], graze_at[i], 60);
+                    if (!enabled_at(ws, ph, ws->y, p, i, th)) continue;
                     if (best < 0 || th < best) {
                         best = th;
                         which = i;
@@ -1418,6 +1455,7 @@ int parkourbot_rt_advance(parkourbot_rt_state* st, parkourbot_workspace* ws, cas
                     casadi_real th;
                     if (which < 0) dense_prepare(ws, ph, ws->y, ws->ynew, left);
                     th = locate(ws, ph, ws->y, st->p, i, ws->g[i], ws->gnew[i], 1, 40);
+                    if (!enabled_at(ws, ph, ws->y, st->p, i, th)) continue;
                     if (which < 0 || th < best) {
                         best = th;
                         which = i;

@@ -45,15 +45,15 @@ extern "C" {
 #endif
 
 #define PARKOURBOT_ENGINE_VERSION 4
-#define PARKOURBOT_NP 11
+#define PARKOURBOT_NP 12
 /* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
-#define PARKOURBOT_NPC_MAX 15
+#define PARKOURBOT_NPC_MAX 16
 #define PARKOURBOT_NX_MAX 6
 #define PARKOURBOT_NXA_MAX 6
-#define PARKOURBOT_NG_MAX 2
+#define PARKOURBOT_NG_MAX 3
 #define PARKOURBOT_NS_MAX 2
 #define PARKOURBOT_N_PHASES 2
-#define PARKOURBOT_N_GUARDS 4
+#define PARKOURBOT_N_GUARDS 5
 #define PARKOURBOT_N_SECTIONS 1
 #define PARKOURBOT_N_OUTCOMES 13
 /* CasADi call buffers: the largest of the functions a build calls */
@@ -61,7 +61,7 @@ extern "C" {
 #define PARKOURBOT_SZ_ARG 2
 #define PARKOURBOT_SZ_RES 2
 #define PARKOURBOT_SZ_IW 1
-#define PARKOURBOT_SZ_W 10
+#define PARKOURBOT_SZ_W 12
 #define PARKOURBOT_N_STAGE_STATES 1      /* the stage states are kept for the variational equations only */
 #else
 #define PARKOURBOT_SZ_ARG 3
@@ -86,7 +86,8 @@ extern "C" {
 #define PARKOURBOT_P_psi0 7
 #define PARKOURBOT_P_zeta0_hat 8
 #define PARKOURBOT_P_c_t 9
-#define PARKOURBOT_P_sweep 10
+#define PARKOURBOT_P_liftoff_reading 10
+#define PARKOURBOT_P_sweep 11
 
 enum parkourbot_phase {
     PARKOURBOT_PHASE_FLIGHT = 0,  /* state: x, y, x_dot, y_dot */
@@ -97,7 +98,8 @@ enum parkourbot_guard {
     PARKOURBOT_GUARD_COLLAPSE = 0,
     PARKOURBOT_GUARD_FALL_BACK = 1,
     PARKOURBOT_GUARD_LIFTOFF = 2,
-    PARKOURBOT_GUARD_TOUCHDOWN = 3
+    PARKOURBOT_GUARD_LIFTOFF_UNLOADED = 3,
+    PARKOURBOT_GUARD_TOUCHDOWN = 4
 };
 
 /* outcomes: the same names as climb.planner (Trajectory.outcome) */

@@ -70,7 +70,11 @@ extern "C" {
 #define casadi_f24 CASADI_PREFIX(f24)
 #define casadi_f25 CASADI_PREFIX(f25)
 #define casadi_f26 CASADI_PREFIX(f26)
+#define casadi_f27 CASADI_PREFIX(f27)
+#define casadi_f28 CASADI_PREFIX(f28)
+#define casadi_f29 CASADI_PREFIX(f29)
 #define casadi_f3 CASADI_PREFIX(f3)
+#define casadi_f30 CASADI_PREFIX(f30)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
@@ -83,6 +87,7 @@ extern "C" {
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -110,22 +115,23 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {11, 1, 1};
+static const casadi_int casadi_s0[3] = {12, 1, 1};
 static const casadi_int casadi_s1[3] = {4, 1, 1};
-static const casadi_int casadi_s2[3] = {15, 1, 1};
+static const casadi_int casadi_s2[3] = {16, 1, 1};
 static const casadi_int casadi_s3[3] = {4, 4, 1};
 static const casadi_int casadi_s4[3] = {2, 2, 1};
 static const casadi_int casadi_s5[3] = {2, 1, 1};
 static const casadi_int casadi_s6[3] = {6, 1, 1};
 static const casadi_int casadi_s7[3] = {6, 6, 1};
-static const casadi_int casadi_s8[3] = {1, 6, 1};
-static const casadi_int casadi_s9[3] = {1, 4, 1};
-static const casadi_int casadi_s10[3] = {4, 6, 1};
-static const casadi_int casadi_s11[3] = {6, 4, 1};
-static const casadi_int casadi_s12[3] = {6, 2, 1};
-static const casadi_int casadi_s13[3] = {2, 6, 1};
+static const casadi_int casadi_s8[3] = {3, 1, 1};
+static const casadi_int casadi_s9[3] = {1, 6, 1};
+static const casadi_int casadi_s10[3] = {1, 4, 1};
+static const casadi_int casadi_s11[3] = {4, 6, 1};
+static const casadi_int casadi_s12[3] = {6, 4, 1};
+static const casadi_int casadi_s13[3] = {6, 2, 1};
+static const casadi_int casadi_s14[3] = {2, 6, 1};
 
-/* parkourbot_e_flight_pre:(p[11])->(c[4]) */
+/* parkourbot_e_flight_pre:(p[12])->(c[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -234,7 +240,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_pre_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_flight_f:(x[4],pc[15])->(xdot[4]) */
+/* parkourbot_e_flight_f:(x[4],pc[16])->(xdot[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -246,7 +252,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a0;
   a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][2]=a0;
-  a0=arg[1][11];
+  a0=arg[1][12];
   if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
@@ -338,7 +344,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_f_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_e_flight_jac:(x[4],p[11])->(df_dx[4x4]) */
+/* parkourbot_e_flight_jac:(x[4],p[12])->(df_dx[4x4]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -453,7 +459,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_flight_mass:(x[4],p[11])->(M[2x2]) */
+/* parkourbot_e_flight_mass:(x[4],p[12])->(M[2x2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -555,7 +561,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_e_flight_guards:(x[4],p[11])->(g[2]) */
+/* parkourbot_e_flight_guards:(x[4],p[12])->(g[2]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -575,7 +581,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=(a2+a5);
   if (res[0]!=0) res[0][0]=a2;
   a0=(a0+a1);
-  a1=arg[1][10];
+  a1=arg[1][11];
   a2=arg[0][3];
   a1=(a1*a2);
   a4=(a4-a1);
@@ -673,7 +679,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_flight_fg:(x[4],pc[15])->(xdot[4],g[2]) */
+/* parkourbot_e_flight_fg:(x[4],pc[16])->(xdot[4],g[2]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -685,18 +691,18 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a0;
   a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][2]=a1;
-  a1=arg[1][11];
-  if (res[0]!=0) res[0][3]=a1;
   a1=arg[1][12];
+  if (res[0]!=0) res[0][3]=a1;
+  a1=arg[1][13];
   a2=arg[0][0];
   a3=(a1-a2);
-  a4=arg[1][14];
+  a4=arg[1][15];
   a3=(a3+a4);
   if (res[1]!=0) res[1][0]=a3;
   a1=(a1+a2);
-  a2=arg[1][13];
+  a2=arg[1][14];
   a3=arg[1][7];
-  a4=arg[1][10];
+  a4=arg[1][11];
   a4=(a4*a0);
   a3=(a3-a4);
   a3=CLIMB_F(cos)(a3);
@@ -795,7 +801,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_flight_rates:(x[4],xdot[4],p[11])->(dg_dt[2]) */
+/* parkourbot_e_flight_rates:(x[4],xdot[4],p[12])->(dg_dt[2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -808,7 +814,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=arg[2][8];
   a1=(a1*a2);
   a2=arg[2][7];
-  a3=arg[2][10];
+  a3=arg[2][11];
   a4=arg[0][3];
   a4=(a3*a4);
   a2=(a2-a4);
@@ -911,7 +917,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_rates_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_flight_times:(p[11])->(ts_tmax[2]) */
+/* parkourbot_e_flight_times:(p[12])->(ts_tmax[2]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1013,7 +1019,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_pre:(p[11])->(c[4]) */
+/* parkourbot_e_stance_pre:(p[12])->(c[4]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1121,7 +1127,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_stance_f:(x[6],pc[15])->(xdot[6]) */
+/* parkourbot_e_stance_f:(x[6],pc[16])->(xdot[6]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1133,13 +1139,13 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a1;
   a2=arg[1][5];
   a2=(a2*a0);
-  a3=arg[1][11];
+  a3=arg[1][12];
   a2=(a2-a3);
   a3=arg[1][3];
   a4=arg[0][0];
   a3=(a3*a4);
   a2=(a2+a3);
-  a3=arg[1][12];
+  a3=arg[1][13];
   a5=arg[0][1];
   a6=CLIMB_F(sin)(a5);
   a6=(a3*a6);
@@ -1163,7 +1169,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a5=CLIMB_F(cos)(a5);
   a3=(a3*a5);
   a2=(a2+a3);
-  a3=arg[1][13];
+  a3=arg[1][14];
   a3=(a3*a1);
   a3=(a3*a4);
   a3=(a3*a0);
@@ -1265,7 +1271,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_e_stance_jac:(x[6],p[11])->(df_dx[6x6]) */
+/* parkourbot_e_stance_jac:(x[6],p[12])->(df_dx[6x6]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1466,7 +1472,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_stance_mass:(x[6],p[11])->(M[2x2]) */
+/* parkourbot_e_stance_mass:(x[6],p[12])->(M[2x2]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1571,20 +1577,28 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_e_stance_guards:(x[6],p[11])->(g[2]) */
+/* parkourbot_e_stance_guards:(x[6],p[12])->(g[3]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2;
+  casadi_real a0, a1, a2, a3;
   a0=CLIMB_R(5.0000000000000003e-02);
   a1=arg[1][1];
   a0=(a0*a1);
   a2=arg[0][0];
   a0=(a0-a2);
   if (res[0]!=0) res[0][0]=a0;
-  a2=(a2-a1);
-  if (res[0]!=0) res[0][1]=a2;
+  a0=(a2-a1);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[1][5];
+  a3=arg[0][2];
+  a0=(a0*a3);
+  a3=arg[1][3];
+  a1=(a1-a2);
+  a3=(a3*a1);
+  a0=(a0-a3);
+  if (res[0]!=0) res[0][2]=a0;
   return 0;
 }
 
@@ -1654,7 +1668,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1675,66 +1689,70 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_stance_fg:(x[6],pc[15])->(xdot[6],g[2]) */
+/* parkourbot_e_stance_fg:(x[6],pc[16])->(xdot[6],g[3]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
-  a0=arg[0][2];
-  if (res[0]!=0) res[0][0]=a0;
-  a1=arg[0][3];
-  if (res[0]!=0) res[0][1]=a1;
-  a2=arg[1][5];
-  a2=(a2*a0);
-  a3=arg[1][11];
-  a2=(a2-a3);
-  a3=arg[1][3];
-  a4=arg[0][0];
-  a3=(a3*a4);
-  a2=(a2+a3);
-  a3=arg[1][12];
-  a5=arg[0][1];
-  a6=CLIMB_F(sin)(a5);
-  a6=(a3*a6);
-  a2=(a2+a6);
-  a6=arg[1][0];
-  a7=casadi_sq(a1);
-  a7=(a6*a7);
-  a7=(a7*a4);
-  a2=(a2-a7);
-  a2=(a2/a6);
-  a2=(-a2);
-  if (res[0]!=0) res[0][2]=a2;
-  a2=arg[1][6];
-  a2=(a2*a1);
-  a7=arg[1][9];
-  a7=(a7*a1);
-  a8=casadi_sq(a4);
-  a7=(a7*a8);
-  a2=(a2+a7);
-  a3=(a3*a4);
-  a5=CLIMB_F(cos)(a5);
-  a3=(a3*a5);
-  a2=(a2+a3);
-  a3=arg[1][13];
-  a3=(a3*a1);
-  a3=(a3*a4);
-  a3=(a3*a0);
-  a2=(a2+a3);
-  a6=(a6*a8);
-  a2=(a2/a6);
-  a2=(-a2);
-  if (res[0]!=0) res[0][3]=a2;
-  a2=CLIMB_R(0.);
-  if (res[0]!=0) res[0][4]=a2;
-  if (res[0]!=0) res[0][5]=a2;
-  a2=arg[1][14];
-  a2=(a2-a4);
-  if (res[1]!=0) res[1][0]=a2;
-  a2=arg[1][1];
-  a4=(a4-a2);
-  if (res[1]!=0) res[1][1]=a4;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  a00=arg[0][2];
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0][3];
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[1][5];
+  a02=(a02*a00);
+  a03=arg[1][12];
+  a03=(a02-a03);
+  a04=arg[1][3];
+  a05=arg[0][0];
+  a06=(a04*a05);
+  a03=(a03+a06);
+  a06=arg[1][13];
+  a07=arg[0][1];
+  a08=CLIMB_F(sin)(a07);
+  a08=(a06*a08);
+  a03=(a03+a08);
+  a08=arg[1][0];
+  a09=casadi_sq(a01);
+  a09=(a08*a09);
+  a09=(a09*a05);
+  a03=(a03-a09);
+  a03=(a03/a08);
+  a03=(-a03);
+  if (res[0]!=0) res[0][2]=a03;
+  a03=arg[1][6];
+  a03=(a03*a01);
+  a09=arg[1][9];
+  a09=(a09*a01);
+  a10=casadi_sq(a05);
+  a09=(a09*a10);
+  a03=(a03+a09);
+  a06=(a06*a05);
+  a07=CLIMB_F(cos)(a07);
+  a06=(a06*a07);
+  a03=(a03+a06);
+  a06=arg[1][14];
+  a06=(a06*a01);
+  a06=(a06*a05);
+  a06=(a06*a00);
+  a03=(a03+a06);
+  a08=(a08*a10);
+  a03=(a03/a08);
+  a03=(-a03);
+  if (res[0]!=0) res[0][3]=a03;
+  a03=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a03;
+  if (res[0]!=0) res[0][5]=a03;
+  a03=arg[1][15];
+  a03=(a03-a05);
+  if (res[1]!=0) res[1][0]=a03;
+  a03=arg[1][1];
+  a08=(a05-a03);
+  if (res[1]!=0) res[1][1]=a08;
+  a03=(a03-a05);
+  a04=(a04*a03);
+  a02=(a02-a04);
+  if (res[1]!=0) res[1][2]=a02;
   return 0;
 }
 
@@ -1806,7 +1824,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_in(casadi
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s6;
-    case 1: return casadi_s5;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -1827,16 +1845,23 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_stance_rates:(x[6],xdot[6],p[11])->(dg_dt[2]) */
+/* parkourbot_e_stance_rates:(x[6],xdot[6],p[12])->(dg_dt[3]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1;
+  casadi_real a0, a1, a2;
   a0=arg[1][0];
   a1=(-a0);
   if (res[0]!=0) res[0][0]=a1;
   if (res[0]!=0) res[0][1]=a0;
+  a1=arg[2][3];
+  a1=(a1*a0);
+  a0=arg[2][5];
+  a2=arg[1][2];
+  a0=(a0*a2);
+  a1=(a1+a0);
+  if (res[0]!=0) res[0][2]=a1;
   return 0;
 }
 
@@ -1908,7 +1933,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_rates_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_rates_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1929,7 +1954,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_rates_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_times:(p[11])->(ts_tmax[2]) */
+/* parkourbot_e_stance_times:(p[12])->(ts_tmax[2]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2035,7 +2060,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_contact:(x[6],p[11])->(nt[2]) */
+/* parkourbot_e_stance_contact:(x[6],p[12])->(nt[2]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2169,8 +2194,113 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_e_guard_collapse_jac:(x[6],p[11])->(dg_dx[1x6]) */
+/* parkourbot_e_stance_enabled:(x[6],p[12])->(enabled[3]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(5.0000000000000000e-01);
+  a1=arg[1][10];
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=-CLIMB_R(5.0000000000000000e-01);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][2]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "enabled";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_collapse_jac:(x[6],p[12])->(dg_dx[1x6]) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2188,7 +2318,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_alloc_mem(void) {
@@ -2253,7 +2383,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2274,8 +2404,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_work_bytes(casadi_int *
   return 0;
 }
 
-/* parkourbot_e_guard_fall_back_jac:(x[4],p[11])->(dg_dx[1x4]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_guard_fall_back_jac:(x[4],p[12])->(dg_dx[1x4]) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2291,7 +2421,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_alloc_mem(void) {
@@ -2356,7 +2486,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2377,8 +2507,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_guard_liftoff_jac:(x[6],p[11])->(dg_dx[1x6]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_guard_liftoff_jac:(x[6],p[12])->(dg_dx[1x6]) */
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2396,7 +2526,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_alloc_mem(void) {
@@ -2461,7 +2591,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2482,8 +2612,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff:(x[6],p[11])->(x_plus[4]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_liftoff:(x[6],p[12])->(x_plus[4]) */
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2515,7 +2645,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_alloc_mem(void) {
@@ -2601,8 +2731,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff_jac:(x[6],p[11])->(dR_dx[4x6]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_liftoff_jac:(x[6],p[12])->(dR_dx[4x6]) */
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2660,7 +2790,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_alloc_mem(void) {
@@ -2725,7 +2855,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2746,8 +2876,377 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_guard_touchdown_jac:(x[4],p[11])->(dg_dx[1x4]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_guard_liftoff_unloaded_jac:(x[6],p[12])->(dg_dx[1x6]) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1][3];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[1][5];
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f23(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_unloaded_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_unloaded_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_liftoff_unloaded_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_unloaded_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_unloaded_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_unloaded_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_unloaded:(x[6],p[12])->(x_plus[4]) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0][4];
+  a1=arg[0][0];
+  a2=arg[0][1];
+  a3=CLIMB_F(cos)(a2);
+  a4=(a1*a3);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][5];
+  a2=CLIMB_F(sin)(a2);
+  a4=(a1*a2);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  a4=(a0*a3);
+  a5=arg[0][3];
+  a5=(a5*a1);
+  a1=(a5*a2);
+  a4=(a4-a1);
+  if (res[0]!=0) res[0][2]=a4;
+  a0=(a0*a2);
+  a5=(a5*a3);
+  a0=(a0+a5);
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f24(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_unloaded_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_unloaded_jac:(x[6],p[12])->(dR_dx[4x6]) */
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[0][1];
+  a1=CLIMB_F(cos)(a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a0=CLIMB_F(sin)(a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=arg[0][3];
+  a3=(a0*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  a3=(a1*a2);
+  if (res[0]!=0) res[0][3]=a3;
+  a3=arg[0][0];
+  a4=(a3*a0);
+  a4=(-a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a4=(a3*a1);
+  if (res[0]!=0) res[0][5]=a4;
+  a4=arg[0][2];
+  a5=(a4*a0);
+  a2=(a2*a3);
+  a6=(a2*a1);
+  a5=(a5+a6);
+  a5=(-a5);
+  if (res[0]!=0) res[0][6]=a5;
+  a4=(a4*a1);
+  a2=(a2*a0);
+  a4=(a4-a2);
+  if (res[0]!=0) res[0][7]=a4;
+  a4=CLIMB_R(0.);
+  if (res[0]!=0) res[0][8]=a4;
+  if (res[0]!=0) res[0][9]=a4;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a0;
+  if (res[0]!=0) res[0][12]=a4;
+  if (res[0]!=0) res[0][13]=a4;
+  a0=(a0*a3);
+  a0=(-a0);
+  if (res[0]!=0) res[0][14]=a0;
+  a1=(a1*a3);
+  if (res[0]!=0) res[0][15]=a1;
+  a1=CLIMB_R(1.);
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a4;
+  if (res[0]!=0) res[0][18]=a4;
+  if (res[0]!=0) res[0][19]=a4;
+  if (res[0]!=0) res[0][20]=a4;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a4;
+  if (res[0]!=0) res[0][23]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f25(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_unloaded_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_touchdown_jac:(x[4],p[12])->(dg_dx[1x4]) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2761,7 +3260,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a1=arg[1][8];
   a0=(a0*a1);
   a1=arg[1][7];
-  a2=arg[1][10];
+  a2=arg[1][11];
   a3=arg[0][3];
   a3=(a2*a3);
   a1=(a1-a3);
@@ -2773,7 +3272,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_alloc_mem(void) {
@@ -2838,7 +3337,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2859,8 +3358,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_reset_touchdown:(x[4],p[11])->(x_plus[6]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_touchdown:(x[4],p[12])->(x_plus[6]) */
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2870,7 +3369,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a0*a1);
   if (res[0]!=0) res[0][0]=a2;
   a3=arg[1][7];
-  a4=arg[1][10];
+  a4=arg[1][11];
   a5=arg[0][3];
   a4=(a4*a5);
   a3=(a3-a4);
@@ -2902,7 +3401,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_alloc_mem(void) {
@@ -2988,8 +3487,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_e_reset_touchdown_jac:(x[4],p[11])->(dR_dx[6x4]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_touchdown_jac:(x[4],p[12])->(dR_dx[6x4]) */
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3011,7 +3510,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][12]=a00;
   if (res[0]!=0) res[0][13]=a00;
   a01=arg[1][7];
-  a02=arg[1][10];
+  a02=arg[1][11];
   a03=arg[0][3];
   a04=(a02*a03);
   a01=(a01-a04);
@@ -3056,7 +3555,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_alloc_mem(void) {
@@ -3121,7 +3620,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -3142,8 +3641,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_section_touchdown_to:(s[2],p[11])->(x[6],dx_ds[6x2]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_section_touchdown_to:(s[2],p[12])->(x[6],dx_ds[6x2]) */
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3154,7 +3653,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a00*a01);
   if (res[0]!=0) res[0][0]=a00;
   a01=arg[1][7];
-  a02=arg[1][10];
+  a02=arg[1][11];
   a03=arg[0][1];
   a04=(a02*a03);
   a01=(a01-a04);
@@ -3239,7 +3738,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_alloc_mem(void) {
@@ -3306,7 +3805,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsit
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s6;
-    case 1: return casadi_s12;
+    case 1: return casadi_s13;
     default: return 0;
   }
 }
@@ -3327,8 +3826,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_work_bytes(casadi_int
   return 0;
 }
 
-/* parkourbot_e_section_touchdown_from:(x[6],p[11])->(s[2],ds_dx[2x6]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_section_touchdown_from:(x[6],p[12])->(s[2],ds_dx[2x6]) */
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3372,7 +3871,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from_alloc_mem(void) {
@@ -3439,7 +3938,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_spars
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s5;
-    case 1: return casadi_s13;
+    case 1: return casadi_s14;
     default: return 0;
   }
 }

@@ -65,6 +65,12 @@ extern "C" {
 #define casadi_f39 CASADI_PREFIX(f39)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f40 CASADI_PREFIX(f40)
+#define casadi_f41 CASADI_PREFIX(f41)
+#define casadi_f42 CASADI_PREFIX(f42)
+#define casadi_f43 CASADI_PREFIX(f43)
+#define casadi_f44 CASADI_PREFIX(f44)
+#define casadi_f45 CASADI_PREFIX(f45)
+#define casadi_f46 CASADI_PREFIX(f46)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
@@ -77,6 +83,8 @@ extern "C" {
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s14 CASADI_PREFIX(s14)
+#define casadi_s15 CASADI_PREFIX(s15)
+#define casadi_s16 CASADI_PREFIX(s16)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -104,32 +112,36 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {11, 1, 1};
+static const casadi_int casadi_s0[3] = {12, 1, 1};
 static const casadi_int casadi_s1[3] = {5, 1, 1};
 static const casadi_int casadi_s2[3] = {4, 1, 1};
 static const casadi_int casadi_s3[3] = {2, 1, 1};
 static const casadi_int casadi_s4[3] = {6, 1, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 static const casadi_int casadi_s6[3] = {2, 2, 1};
-static const casadi_int casadi_s7[3] = {8, 1, 1};
+static const casadi_int casadi_s7[3] = {9, 1, 1};
 static const casadi_int casadi_s8[10] = 
   {1, 6, 0, 1, 1, 1, 1, 1,
   1, 0};
 static const casadi_int casadi_s9[8] = {1, 4, 0, 1, 1, 1, 1, 0};
-static const casadi_int casadi_s10[9] = 
+static const casadi_int casadi_s10[11] = 
+  {1, 6, 0, 1, 1, 2, 2, 2,
+  2, 0, 0};
+static const casadi_int casadi_s11[9] = 
   {1, 4, 0, 1, 1, 1, 2, 0,
   0};
-static const casadi_int casadi_s11[23] = 
+static const casadi_int casadi_s12[23] = 
   {4, 6, 0, 4, 8, 10, 12, 13,
   14, 0, 1, 2, 3, 0, 1, 2,
   3, 2, 3, 2, 3, 0, 1};
-static const casadi_int casadi_s12[14] = 
+static const casadi_int casadi_s13[14] = 
   {6, 4, 0, 0, 1, 3, 7, 5,
   2, 3, 1, 2, 3, 5};
-static const casadi_int casadi_s13[3] = {3, 1, 1};
-static const casadi_int casadi_s14[8] = {6, 1, 0, 4, 0, 1, 2, 3};
+static const casadi_int casadi_s14[3] = {3, 1, 1};
+static const casadi_int casadi_s15[3] = {8, 1, 1};
+static const casadi_int casadi_s16[8] = {6, 1, 0, 4, 0, 1, 2, 3};
 
-/* parkourbot_drawing_geometry:(p[11])->(geometry[5]) */
+/* parkourbot_drawing_geometry:(p[12])->(geometry[5]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -238,7 +250,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_drawing_geometry_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_flight_base:(x[4],p[11])->(base[4]) */
+/* parkourbot_flight_base:(x[4],p[12])->(base[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -342,7 +354,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_base_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_flight_bias:(x[4],p[11])->(h[2]) */
+/* parkourbot_flight_bias:(x[4],p[12])->(h[2]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -444,7 +456,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_bias_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_flight_drawing:(x[4],p[11])->(points[6]) */
+/* parkourbot_flight_drawing:(x[4],p[12])->(points[6]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -559,7 +571,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_drawing_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_flight_energy:(x[4],p[11])->(E) */
+/* parkourbot_flight_energy:(x[4],p[12])->(E) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -671,7 +683,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_energy_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_flight_kinematics:(x[4],p[11])->(bodies[6]) */
+/* parkourbot_flight_kinematics:(x[4],p[12])->(bodies[6]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -778,7 +790,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_kinematics_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_flight_mass_matrix:(x[4],p[11])->(M[2x2]) */
+/* parkourbot_flight_mass_matrix:(x[4],p[12])->(M[2x2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -880,7 +892,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_mass_matrix_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_flight_max_duration:(p[11])->(T_max) */
+/* parkourbot_flight_max_duration:(p[12])->(T_max) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -981,7 +993,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_max_duration_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_flight_rhs:(x[4],p[11])->(xdot[4]) */
+/* parkourbot_flight_rhs:(x[4],p[12])->(xdot[4]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1086,7 +1098,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_flight_rhs_nd:(xhat[4],groups[8])->(xhat_dot[4]) */
+/* parkourbot_flight_rhs_nd:(xhat[4],groups[9])->(xhat_dot[4]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1190,7 +1202,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_nd_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_flight_state_scale:(p[11])->(scale[4]) */
+/* parkourbot_flight_state_scale:(p[12])->(scale[4]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1293,7 +1305,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_state_scale_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_groups_to_params:(groups[8],p[11])->(p_new[11]) */
+/* parkourbot_groups_to_params:(groups[9],p[12])->(p_new[12]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1333,11 +1345,13 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a2*a0);
   a2=(a2*a4);
   if (res[0]!=0) res[0][9]=a2;
+  a2=arg[0]? arg[0][8] : 0;
+  if (res[0]!=0) res[0][10]=a2;
   a2=arg[0]? arg[0][6] : 0;
   a3=(a3*a1);
   a3=sqrt(a3);
   a2=(a2/a3);
-  if (res[0]!=0) res[0][10]=a2;
+  if (res[0]!=0) res[0][11]=a2;
   return 0;
 }
 
@@ -1428,7 +1442,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_groups_to_params_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_guard_collapse:(x[6],p[11])->(g) */
+/* parkourbot_guard_collapse:(x[6],p[12])->(g) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1530,7 +1544,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_guard_collapse_jac:(x[6],p[11])->(dg_dx[1x6,1nz]) */
+/* parkourbot_guard_collapse_jac:(x[6],p[12])->(dg_dx[1x6,1nz]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1629,7 +1643,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_jac_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_guard_fall_back:(x[4],p[11])->(g) */
+/* parkourbot_guard_fall_back:(x[4],p[12])->(g) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1738,7 +1752,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_guard_fall_back_jac:(x[4],p[11])->(dg_dx[1x4,1nz]) */
+/* parkourbot_guard_fall_back_jac:(x[4],p[12])->(dg_dx[1x4,1nz]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1837,7 +1851,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_guard_liftoff:(x[6],p[11])->(g) */
+/* parkourbot_guard_liftoff:(x[6],p[12])->(g) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1937,8 +1951,108 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_guard_liftoff_jac:(x[6],p[11])->(dg_dx[1x6,1nz]) */
+/* parkourbot_guard_liftoff_enabled:(x[6],p[12])->(conditions) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=5.0000000000000000e-01;
+  a1=arg[1]? arg[1][10] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_jac:(x[6],p[12])->(dg_dx[1x6,1nz]) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1950,7 +2064,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_jac_alloc_mem(void) {
@@ -2036,8 +2150,314 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_guard_touchdown:(x[4],p[11])->(g) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff_unloaded:(x[6],p[12])->(g) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=arg[1]? arg[1][5] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a0=(a0*a1);
+  a1=arg[1]? arg[1][3] : 0;
+  a2=arg[1]? arg[1][1] : 0;
+  a3=arg[0]? arg[0][0] : 0;
+  a2=(a2-a3);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f19(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_unloaded_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_unloaded_enabled:(x[6],p[12])->(conditions) */
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][10] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f20(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_unloaded_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_unloaded_jac:(x[6],p[12])->(dg_dx[1x6,2nz]) */
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[1]? arg[1][3] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][5] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f21(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_unloaded_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_touchdown:(x[4],p[12])->(g) */
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2051,7 +2471,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=arg[1]? arg[1][8] : 0;
   a1=(a1*a2);
   a2=arg[1]? arg[1][7] : 0;
-  a3=arg[1]? arg[1][10] : 0;
+  a3=arg[1]? arg[1][11] : 0;
   a4=arg[0]? arg[0][3] : 0;
   a3=(a3*a4);
   a2=(a2-a3);
@@ -2063,7 +2483,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_alloc_mem(void) {
@@ -2149,8 +2569,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_guard_touchdown_jac:(x[4],p[11])->(dg_dx[1x4,2nz]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_touchdown_jac:(x[4],p[12])->(dg_dx[1x4,2nz]) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2161,7 +2581,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a1=arg[1]? arg[1][8] : 0;
   a0=(a0*a1);
   a1=arg[1]? arg[1][7] : 0;
-  a2=arg[1]? arg[1][10] : 0;
+  a2=arg[1]? arg[1][11] : 0;
   a3=arg[0]? arg[0][3] : 0;
   a3=(a2*a3);
   a1=(a1-a3);
@@ -2173,7 +2593,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac_alloc_mem(void) {
@@ -2238,7 +2658,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2259,8 +2679,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_params_to_groups:(p[11])->(groups[8]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_params_to_groups:(p[12])->(groups[9]) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2294,18 +2714,20 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][4]=a0;
   a0=arg[0]? arg[0][7] : 0;
   if (res[0]!=0) res[0][5]=a0;
-  a0=arg[0]? arg[0][10] : 0;
+  a0=arg[0]? arg[0][11] : 0;
   a1=(a1*a2);
   a1=sqrt(a1);
   a0=(a0*a1);
   if (res[0]!=0) res[0][6]=a0;
   a0=arg[0]? arg[0][8] : 0;
   if (res[0]!=0) res[0][7]=a0;
+  a0=arg[0]? arg[0][10] : 0;
+  if (res[0]!=0) res[0][8]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups_alloc_mem(void) {
@@ -2389,8 +2811,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_reset_liftoff:(x[6],p[11])->(x_plus[4]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_reset_liftoff:(x[6],p[12])->(x_plus[4]) */
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2422,7 +2844,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_alloc_mem(void) {
@@ -2508,8 +2930,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_reset_liftoff_jac:(x[6],p[11])->(dxplus_dx[4x6,14nz]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_reset_liftoff_jac:(x[6],p[12])->(dxplus_dx[4x6,14nz]) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2556,7 +2978,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac_alloc_mem(void) {
@@ -2621,7 +3043,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_jac_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -2642,8 +3064,261 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_reset_touchdown:(x[4],p[11])->(x_plus[6]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_reset_liftoff_unloaded:(x[6],p[12])->(x_plus[4]) */
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0]? arg[0][4] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=arg[0]? arg[0][1] : 0;
+  a3=cos(a2);
+  a4=(a1*a3);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  a2=sin(a2);
+  a4=(a1*a2);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a4=(a0*a3);
+  a5=arg[0]? arg[0][3] : 0;
+  a5=(a5*a1);
+  a1=(a5*a2);
+  a4=(a4-a1);
+  if (res[0]!=0) res[0][2]=a4;
+  a0=(a0*a2);
+  a5=(a5*a3);
+  a0=(a0+a5);
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f27(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_unloaded_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_unloaded_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_unloaded_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_unloaded_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_unloaded_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_unloaded_jac:(x[6],p[12])->(dxplus_dx[4x6,14nz]) */
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[0]? arg[0][1] : 0;
+  a1=cos(a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a0=sin(a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=arg[0]? arg[0][3] : 0;
+  a3=(a0*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  a3=(a1*a2);
+  if (res[0]!=0) res[0][3]=a3;
+  a3=arg[0]? arg[0][0] : 0;
+  a4=(a3*a0);
+  a4=(-a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a4=(a3*a1);
+  if (res[0]!=0) res[0][5]=a4;
+  a4=arg[0]? arg[0][2] : 0;
+  a5=(a4*a0);
+  a2=(a2*a3);
+  a6=(a2*a1);
+  a5=(a5+a6);
+  a5=(-a5);
+  if (res[0]!=0) res[0][6]=a5;
+  a4=(a4*a1);
+  a2=(a2*a0);
+  a4=(a4-a2);
+  if (res[0]!=0) res[0][7]=a4;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a0;
+  a0=(a0*a3);
+  a0=(-a0);
+  if (res[0]!=0) res[0][10]=a0;
+  a1=(a1*a3);
+  if (res[0]!=0) res[0][11]=a1;
+  a1=1.;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f28(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_unloaded_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_unloaded_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_unloaded_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_unloaded_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_unloaded_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_touchdown:(x[4],p[12])->(x_plus[6]) */
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2653,7 +3328,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a0*a1);
   if (res[0]!=0) res[0][0]=a2;
   a3=arg[1]? arg[1][7] : 0;
-  a4=arg[1]? arg[1][10] : 0;
+  a4=arg[1]? arg[1][11] : 0;
   a5=arg[0]? arg[0][3] : 0;
   a4=(a4*a5);
   a3=(a3-a4);
@@ -2685,7 +3360,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_alloc_mem(void) {
@@ -2771,8 +3446,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_reset_touchdown_jac:(x[4],p[11])->(dxplus_dx[6x4,7nz]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_reset_touchdown_jac:(x[4],p[12])->(dxplus_dx[6x4,7nz]) */
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2780,7 +3455,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=1.;
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[1]? arg[1][7] : 0;
-  a1=arg[1]? arg[1][10] : 0;
+  a1=arg[1]? arg[1][11] : 0;
   a2=arg[0]? arg[0][3] : 0;
   a3=(a1*a2);
   a0=(a0-a3);
@@ -2821,7 +3496,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac_alloc_mem(void) {
@@ -2886,7 +3561,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -2907,8 +3582,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_scales:(p[11])->(length_time_mass[3]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_scales:(p[12])->(length_time_mass[3]) */
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2925,7 +3600,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_scales_alloc_mem(void) {
@@ -2988,7 +3663,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_scales_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_scales_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -3009,8 +3684,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_scales_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* parkourbot_section_touchdown_from_state:(x[6],p[11])->(s[2]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_section_touchdown_from_state:(x[6],p[12])->(s[2]) */
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3034,7 +3709,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state_alloc_mem(void) {
@@ -3120,8 +3795,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state_work_bytes(casa
   return 0;
 }
 
-/* parkourbot_section_touchdown_search_box:(p[11])->(low[2],high[2]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_section_touchdown_search_box:(p[12])->(low[2],high[2]) */
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3146,7 +3821,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box_alloc_mem(void) {
@@ -3232,8 +3907,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box_work_bytes(casa
   return 0;
 }
 
-/* parkourbot_section_touchdown_to_state:(s[2],p[11])->(x[6]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_section_touchdown_to_state:(s[2],p[12])->(x[6]) */
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3243,7 +3918,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=(a0*a1);
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[1]? arg[1][7] : 0;
-  a2=arg[1]? arg[1][10] : 0;
+  a2=arg[1]? arg[1][11] : 0;
   a3=arg[0]? arg[0][1] : 0;
   a2=(a2*a3);
   a1=(a1-a2);
@@ -3278,7 +3953,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state_alloc_mem(void) {
@@ -3364,8 +4039,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state_work_bytes(casadi
   return 0;
 }
 
-/* parkourbot_stance_base:(x[6],p[11])->(base[4]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_base:(x[6],p[12])->(base[4]) */
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3397,7 +4072,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_base_alloc_mem(void) {
@@ -3483,8 +4158,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_base_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_stance_bias:(x[6],p[11])->(h[2]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_bias:(x[6],p[12])->(h[2]) */
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3534,7 +4209,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f36(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_bias_alloc_mem(void) {
@@ -3620,8 +4295,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_bias_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_stance_contact_force:(x[6],p[11])->(lambda[2],lambda_nt[2]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_contact_force:(x[6],p[12])->(lambda[2],lambda_nt[2]) */
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3670,7 +4345,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force_alloc_mem(void) {
@@ -3758,8 +4433,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force_work_bytes(casadi_int *
   return 0;
 }
 
-/* parkourbot_stance_drawing:(x[6],p[11])->(points[8]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_drawing:(x[6],p[12])->(points[8]) */
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3796,7 +4471,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing_alloc_mem(void) {
@@ -3861,7 +4536,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_drawing_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -3882,8 +4557,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_stance_energy:(x[6],p[11])->(E) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_energy:(x[6],p[12])->(E) */
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3927,7 +4602,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_energy_alloc_mem(void) {
@@ -4013,8 +4688,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_energy_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_stance_kinematics:(x[6],p[11])->(bodies[6]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_kinematics:(x[6],p[12])->(bodies[6]) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4049,7 +4724,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics_alloc_mem(void) {
@@ -4135,8 +4810,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_stance_mass_matrix:(x[6],p[11])->(M[2x2]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_mass_matrix:(x[6],p[12])->(M[2x2]) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4154,7 +4829,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f41(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix_alloc_mem(void) {
@@ -4240,8 +4915,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_stance_max_duration:(p[11])->(T_max) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_max_duration:(p[12])->(T_max) */
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4257,7 +4932,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f42(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration_alloc_mem(void) {
@@ -4341,8 +5016,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_stance_rhs:(x[6],p[11])->(xdot[6x1,4nz]) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_rhs:(x[6],p[12])->(xdot[6x1,4nz]) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4399,7 +5074,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f43(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_alloc_mem(void) {
@@ -4464,7 +5139,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -4485,8 +5160,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_stance_rhs_nd:(xhat[6],groups[8])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_rhs_nd:(xhat[6],groups[9])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4555,7 +5230,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f44(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd_alloc_mem(void) {
@@ -4621,7 +5296,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_nd_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s16;
     case 1: return casadi_s3;
     default: return 0;
   }
@@ -4643,8 +5318,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_stance_state_scale:(p[11])->(scale[6]) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_state_scale:(p[12])->(scale[6]) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4666,7 +5341,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f45(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale_alloc_mem(void) {
@@ -4750,8 +5425,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_stance_time_scale:(p[11])->(t_scale) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_time_scale:(p[12])->(t_scale) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4765,7 +5440,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_time_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f46(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_time_scale_alloc_mem(void) {
