@@ -259,13 +259,13 @@ static const phase_info PHASES[PARKOURBOT_N_PHASES] = {
       parkourbot_e_flight_f, parkourbot_e_flight_fg, FULL_ONLY(parkourbot_e_flight_jac), parkourbot_e_flight_guards,
       FULL_ONLY(parkourbot_e_flight_times), NULL,
       FULL_ONLY(parkourbot_e_flight_mass), parkourbot_e_flight_pre, FULL_ONLY(parkourbot_e_flight_rates),
-      { 1, 4 },
+      { 1, 5 },
       NULL },
-    { 6, 6, 3, 0, -1, 2, 2, 2,
+    { 6, 6, 4, 0, -1, 2, 2, 2,
       parkourbot_e_stance_f, parkourbot_e_stance_fg, FULL_ONLY(parkourbot_e_stance_jac), parkourbot_e_stance_guards,
       FULL_ONLY(parkourbot_e_stance_times), FULL_ONLY(parkourbot_e_stance_contact),
       FULL_ONLY(parkourbot_e_stance_mass), parkourbot_e_stance_pre, FULL_ONLY(parkourbot_e_stance_rates),
-      { 0, 2, 3 },
+      { 0, 2, 3, 4 },
       parkourbot_e_stance_enabled }
 };
 
@@ -289,9 +289,11 @@ static const guard_info GUARDS[PARKOURBOT_N_GUARDS] = {
     { 1, 1, 1, 0, -1, -1, 0,
       FULL_ONLY(parkourbot_e_guard_liftoff_jac), parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac), 2 },  /* liftoff */
     { 1, 2, 1, 0, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_liftoff_unloaded_jac), parkourbot_e_reset_liftoff_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_jac), 3 },  /* liftoff_unloaded */
+      FULL_ONLY(parkourbot_e_guard_liftoff_leg_unloaded_jac), parkourbot_e_reset_liftoff_leg_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_jac), 3 },  /* liftoff_leg_unloaded */
+    { 1, 3, 1, 0, -1, -1, 0,
+      FULL_ONLY(parkourbot_e_guard_liftoff_unloaded_jac), parkourbot_e_reset_liftoff_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_jac), 4 },  /* liftoff_unloaded */
     { 0, 1, 1, 1, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_touchdown_jac), parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 4 }  /* touchdown */
+      FULL_ONLY(parkourbot_e_guard_touchdown_jac), parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 5 }  /* touchdown */
 };
 
 #ifndef PARKOURBOT_RT_ONLY
@@ -301,7 +303,7 @@ typedef struct {
 } section_info;
 
 static const section_info SECTIONS[PARKOURBOT_N_SECTIONS] = {
-    { 4, 1, 2, -1, parkourbot_e_section_touchdown_to, parkourbot_e_section_touchdown_from }
+    { 5, 1, 2, -1, parkourbot_e_section_touchdown_to, parkourbot_e_section_touchdown_from }
 };
 #endif
 
@@ -357,6 +359,7 @@ const char* const parkourbot_guard_names[PARKOURBOT_N_GUARDS] = {
     "collapse",
     "fall_back",
     "liftoff",
+    "liftoff_leg_unloaded",
     "liftoff_unloaded",
     "touchdown"
 };

@@ -50,10 +50,10 @@ extern "C" {
 #define PARKOURBOT_NPC_MAX 16
 #define PARKOURBOT_NX_MAX 6
 #define PARKOURBOT_NXA_MAX 6
-#define PARKOURBOT_NG_MAX 3
+#define PARKOURBOT_NG_MAX 4
 #define PARKOURBOT_NS_MAX 2
 #define PARKOURBOT_N_PHASES 2
-#define PARKOURBOT_N_GUARDS 5
+#define PARKOURBOT_N_GUARDS 6
 #define PARKOURBOT_N_SECTIONS 1
 #define PARKOURBOT_N_OUTCOMES 13
 /* CasADi call buffers: the largest of the functions a build calls */
@@ -61,7 +61,7 @@ extern "C" {
 #define PARKOURBOT_SZ_ARG 2
 #define PARKOURBOT_SZ_RES 2
 #define PARKOURBOT_SZ_IW 1
-#define PARKOURBOT_SZ_W 12
+#define PARKOURBOT_SZ_W 16
 #define PARKOURBOT_N_STAGE_STATES 1      /* the stage states are kept for the variational equations only */
 #else
 #define PARKOURBOT_SZ_ARG 3
@@ -98,8 +98,9 @@ enum parkourbot_guard {
     PARKOURBOT_GUARD_COLLAPSE = 0,
     PARKOURBOT_GUARD_FALL_BACK = 1,
     PARKOURBOT_GUARD_LIFTOFF = 2,
-    PARKOURBOT_GUARD_LIFTOFF_UNLOADED = 3,
-    PARKOURBOT_GUARD_TOUCHDOWN = 4
+    PARKOURBOT_GUARD_LIFTOFF_LEG_UNLOADED = 3,
+    PARKOURBOT_GUARD_LIFTOFF_UNLOADED = 4,
+    PARKOURBOT_GUARD_TOUCHDOWN = 5
 };
 
 /* outcomes: the same names as climb.planner (Trajectory.outcome) */

@@ -75,19 +75,22 @@ extern "C" {
 #define casadi_f29 CASADI_PREFIX(f29)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f30 CASADI_PREFIX(f30)
+#define casadi_f31 CASADI_PREFIX(f31)
+#define casadi_f32 CASADI_PREFIX(f32)
+#define casadi_f33 CASADI_PREFIX(f33)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
-#define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -115,6 +118,15 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
+casadi_real casadi_fmin(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x<y ? x : y;
+#else
+  return CLIMB_F(fmin)(x, y);
+#endif
+}
+
 static const casadi_int casadi_s0[3] = {12, 1, 1};
 static const casadi_int casadi_s1[3] = {4, 1, 1};
 static const casadi_int casadi_s2[3] = {16, 1, 1};
@@ -123,13 +135,12 @@ static const casadi_int casadi_s4[3] = {2, 2, 1};
 static const casadi_int casadi_s5[3] = {2, 1, 1};
 static const casadi_int casadi_s6[3] = {6, 1, 1};
 static const casadi_int casadi_s7[3] = {6, 6, 1};
-static const casadi_int casadi_s8[3] = {3, 1, 1};
-static const casadi_int casadi_s9[3] = {1, 6, 1};
-static const casadi_int casadi_s10[3] = {1, 4, 1};
-static const casadi_int casadi_s11[3] = {4, 6, 1};
-static const casadi_int casadi_s12[3] = {6, 4, 1};
-static const casadi_int casadi_s13[3] = {6, 2, 1};
-static const casadi_int casadi_s14[3] = {2, 6, 1};
+static const casadi_int casadi_s8[3] = {1, 6, 1};
+static const casadi_int casadi_s9[3] = {1, 4, 1};
+static const casadi_int casadi_s10[3] = {4, 6, 1};
+static const casadi_int casadi_s11[3] = {6, 4, 1};
+static const casadi_int casadi_s12[3] = {6, 2, 1};
+static const casadi_int casadi_s13[3] = {2, 6, 1};
 
 /* parkourbot_e_flight_pre:(p[12])->(c[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1577,12 +1588,12 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_e_stance_guards:(x[6],p[12])->(g[3]) */
+/* parkourbot_e_stance_guards:(x[6],p[12])->(g[4]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3;
+  casadi_real a0, a1, a2, a3, a4, a5;
   a0=CLIMB_R(5.0000000000000003e-02);
   a1=arg[1][1];
   a0=(a0*a1);
@@ -1595,10 +1606,32 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a3=arg[0][2];
   a0=(a0*a3);
   a3=arg[1][3];
-  a1=(a1-a2);
-  a3=(a3*a1);
+  a4=(a1-a2);
+  a4=(a3*a4);
+  a4=(a0-a4);
+  if (res[0]!=0) res[0][2]=a4;
+  a4=arg[0][1];
+  a5=CLIMB_F(cos)(a4);
+  a0=(a0*a5);
+  a1=(a3*a1);
+  a1=(a1*a5);
+  a0=(a0-a1);
+  a3=(a3*a2);
+  a3=(a3*a5);
+  a0=(a0+a3);
+  a3=arg[1][6];
+  a5=arg[0][3];
+  a3=(a3*a5);
+  a3=(a3/a2);
+  a4=CLIMB_F(sin)(a4);
+  a3=(a3*a4);
   a0=(a0-a3);
-  if (res[0]!=0) res[0][2]=a0;
+  a3=arg[1][9];
+  a3=(a3*a5);
+  a3=(a3*a2);
+  a3=(a3*a4);
+  a0=(a0-a3);
+  if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
 
@@ -1668,7 +1701,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -1689,12 +1722,13 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_stance_fg:(x[6],pc[16])->(xdot[6],g[3]) */
+/* parkourbot_e_stance_fg:(x[6],pc[16])->(xdot[6],g[4]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
   a00=arg[0][2];
   if (res[0]!=0) res[0][0]=a00;
   a01=arg[0][3];
@@ -1702,57 +1736,69 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a02=arg[1][5];
   a02=(a02*a00);
   a03=arg[1][12];
-  a03=(a02-a03);
-  a04=arg[1][3];
-  a05=arg[0][0];
-  a06=(a04*a05);
-  a03=(a03+a06);
-  a06=arg[1][13];
-  a07=arg[0][1];
-  a08=CLIMB_F(sin)(a07);
-  a08=(a06*a08);
-  a03=(a03+a08);
-  a08=arg[1][0];
-  a09=casadi_sq(a01);
-  a09=(a08*a09);
-  a09=(a09*a05);
-  a03=(a03-a09);
-  a03=(a03/a08);
-  a03=(-a03);
-  if (res[0]!=0) res[0][2]=a03;
-  a03=arg[1][6];
-  a03=(a03*a01);
-  a09=arg[1][9];
-  a09=(a09*a01);
-  a10=casadi_sq(a05);
-  a09=(a09*a10);
-  a03=(a03+a09);
-  a06=(a06*a05);
-  a07=CLIMB_F(cos)(a07);
-  a06=(a06*a07);
-  a03=(a03+a06);
-  a06=arg[1][14];
-  a06=(a06*a01);
-  a06=(a06*a05);
-  a06=(a06*a00);
-  a03=(a03+a06);
-  a08=(a08*a10);
-  a03=(a03/a08);
-  a03=(-a03);
-  if (res[0]!=0) res[0][3]=a03;
-  a03=CLIMB_R(0.);
-  if (res[0]!=0) res[0][4]=a03;
-  if (res[0]!=0) res[0][5]=a03;
-  a03=arg[1][15];
-  a03=(a03-a05);
-  if (res[1]!=0) res[1][0]=a03;
-  a03=arg[1][1];
-  a08=(a05-a03);
-  if (res[1]!=0) res[1][1]=a08;
-  a03=(a03-a05);
-  a04=(a04*a03);
+  a04=(a02-a03);
+  a05=arg[1][3];
+  a06=arg[0][0];
+  a07=(a05*a06);
+  a04=(a04+a07);
+  a08=arg[1][13];
+  a09=arg[0][1];
+  a10=CLIMB_F(sin)(a09);
+  a11=(a08*a10);
+  a04=(a04+a11);
+  a11=arg[1][0];
+  a12=casadi_sq(a01);
+  a12=(a11*a12);
+  a12=(a12*a06);
+  a04=(a04-a12);
+  a04=(a04/a11);
+  a04=(-a04);
+  if (res[0]!=0) res[0][2]=a04;
+  a04=arg[1][6];
+  a04=(a04*a01);
+  a12=arg[1][9];
+  a12=(a12*a01);
+  a13=casadi_sq(a06);
+  a14=(a12*a13);
+  a14=(a04+a14);
+  a08=(a08*a06);
+  a09=CLIMB_F(cos)(a09);
+  a08=(a08*a09);
+  a14=(a14+a08);
+  a08=arg[1][14];
+  a08=(a08*a01);
+  a08=(a08*a06);
+  a08=(a08*a00);
+  a14=(a14+a08);
+  a11=(a11*a13);
+  a14=(a14/a11);
+  a14=(-a14);
+  if (res[0]!=0) res[0][3]=a14;
+  a14=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a14;
+  if (res[0]!=0) res[0][5]=a14;
+  a14=arg[1][15];
+  a14=(a14-a06);
+  if (res[1]!=0) res[1][0]=a14;
+  a14=arg[1][1];
+  a11=(a06-a14);
+  if (res[1]!=0) res[1][1]=a11;
+  a14=(a14-a06);
+  a05=(a05*a14);
+  a05=(a02-a05);
+  if (res[1]!=0) res[1][2]=a05;
+  a02=(a02*a09);
+  a03=(a03*a09);
+  a02=(a02-a03);
+  a07=(a07*a09);
+  a02=(a02+a07);
+  a04=(a04/a06);
+  a04=(a04*a10);
   a02=(a02-a04);
-  if (res[1]!=0) res[1][2]=a02;
+  a12=(a12*a06);
+  a12=(a12*a10);
+  a02=(a02-a12);
+  if (res[1]!=0) res[1][3]=a02;
   return 0;
 }
 
@@ -1824,7 +1870,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_in(casadi
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s6;
-    case 1: return casadi_s8;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
@@ -1845,23 +1891,68 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_stance_rates:(x[6],xdot[6],p[12])->(dg_dt[3]) */
+/* parkourbot_e_stance_rates:(x[6],xdot[6],p[12])->(dg_dt[4]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2;
-  a0=arg[1][0];
-  a1=(-a0);
-  if (res[0]!=0) res[0][0]=a1;
-  if (res[0]!=0) res[0][1]=a0;
-  a1=arg[2][3];
-  a1=(a1*a0);
-  a0=arg[2][5];
-  a2=arg[1][2];
-  a0=(a0*a2);
-  a1=(a1+a0);
-  if (res[0]!=0) res[0][2]=a1;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=arg[1][0];
+  a01=(-a00);
+  if (res[0]!=0) res[0][0]=a01;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[2][3];
+  a02=(a01*a00);
+  a03=arg[2][5];
+  a04=arg[1][2];
+  a05=(a03*a04);
+  a02=(a02+a05);
+  if (res[0]!=0) res[0][2]=a02;
+  a02=arg[2][6];
+  a05=arg[0][3];
+  a06=(a02*a05);
+  a07=arg[0][0];
+  a06=(a06/a07);
+  a08=(a06/a07);
+  a09=arg[0][1];
+  a10=CLIMB_F(sin)(a09);
+  a08=(a08*a10);
+  a11=arg[2][9];
+  a05=(a11*a05);
+  a12=(a05*a10);
+  a08=(a08-a12);
+  a09=CLIMB_F(cos)(a09);
+  a12=(a01*a09);
+  a08=(a08+a12);
+  a08=(a08*a00);
+  a05=(a05*a07);
+  a05=(a05+a06);
+  a05=(a09*a05);
+  a06=(a01*a07);
+  a00=arg[2][1];
+  a01=(a01*a00);
+  a06=(a06-a01);
+  a01=arg[0][2];
+  a01=(a03*a01);
+  a06=(a06+a01);
+  a06=(a10*a06);
+  a05=(a05+a06);
+  a06=arg[1][1];
+  a05=(a05*a06);
+  a08=(a08-a05);
+  a03=(a03*a09);
+  a03=(a03*a04);
+  a08=(a08+a03);
+  a03=(a07*a10);
+  a11=(a11*a03);
+  a10=(a10/a07);
+  a02=(a02*a10);
+  a11=(a11+a02);
+  a02=arg[1][3];
+  a11=(a11*a02);
+  a08=(a08-a11);
+  if (res[0]!=0) res[0][3]=a08;
   return 0;
 }
 
@@ -1933,7 +2024,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_rates_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_rates_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -2194,21 +2285,27 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_e_stance_enabled:(x[6],p[12])->(enabled[3]) */
+/* parkourbot_e_stance_enabled:(x[6],p[12])->(enabled[4]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1;
+  casadi_real a0, a1, a2;
   a0=CLIMB_R(1.);
   if (res[0]!=0) res[0][0]=a0;
   a0=CLIMB_R(5.0000000000000000e-01);
   a1=arg[1][10];
   a0=(a0-a1);
   if (res[0]!=0) res[0][1]=a0;
-  a0=-CLIMB_R(5.0000000000000000e-01);
+  a0=-CLIMB_R(1.5000000000000000e+00);
   a0=(a0+a1);
   if (res[0]!=0) res[0][2]=a0;
+  a0=-CLIMB_R(5.0000000000000000e-01);
+  a0=(a0+a1);
+  a2=CLIMB_R(1.5000000000000000e+00);
+  a2=(a2-a1);
+  a0=casadi_fmin(a0,a2);
+  if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
 
@@ -2278,7 +2375,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_enabled_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -2383,7 +2480,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2486,7 +2583,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -2591,7 +2688,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2855,7 +2952,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -2876,7 +2973,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_guard_liftoff_unloaded_jac:(x[6],p[12])->(dg_dx[1x6]) */
+/* parkourbot_e_guard_liftoff_leg_unloaded_jac:(x[6],p[12])->(dg_dx[1x6]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2894,8 +2991,413 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f23(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_leg_unloaded_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_leg_unloaded_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_liftoff_leg_unloaded_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_leg_unloaded_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_leg_unloaded_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_leg_unloaded:(x[6],p[12])->(x_plus[4]) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0][4];
+  a1=arg[0][0];
+  a2=arg[0][1];
+  a3=CLIMB_F(cos)(a2);
+  a4=(a1*a3);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][5];
+  a2=CLIMB_F(sin)(a2);
+  a4=(a1*a2);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  a4=(a0*a3);
+  a5=arg[0][3];
+  a5=(a5*a1);
+  a1=(a5*a2);
+  a4=(a4-a1);
+  if (res[0]!=0) res[0][2]=a4;
+  a0=(a0*a2);
+  a5=(a5*a3);
+  a0=(a0+a5);
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f24(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_leg_unloaded_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_leg_unloaded_jac:(x[6],p[12])->(dR_dx[4x6]) */
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[0][1];
+  a1=CLIMB_F(cos)(a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a0=CLIMB_F(sin)(a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=arg[0][3];
+  a3=(a0*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  a3=(a1*a2);
+  if (res[0]!=0) res[0][3]=a3;
+  a3=arg[0][0];
+  a4=(a3*a0);
+  a4=(-a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a4=(a3*a1);
+  if (res[0]!=0) res[0][5]=a4;
+  a4=arg[0][2];
+  a5=(a4*a0);
+  a2=(a2*a3);
+  a6=(a2*a1);
+  a5=(a5+a6);
+  a5=(-a5);
+  if (res[0]!=0) res[0][6]=a5;
+  a4=(a4*a1);
+  a2=(a2*a0);
+  a4=(a4-a2);
+  if (res[0]!=0) res[0][7]=a4;
+  a4=CLIMB_R(0.);
+  if (res[0]!=0) res[0][8]=a4;
+  if (res[0]!=0) res[0][9]=a4;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a0;
+  if (res[0]!=0) res[0][12]=a4;
+  if (res[0]!=0) res[0][13]=a4;
+  a0=(a0*a3);
+  a0=(-a0);
+  if (res[0]!=0) res[0][14]=a0;
+  a1=(a1*a3);
+  if (res[0]!=0) res[0][15]=a1;
+  a1=CLIMB_R(1.);
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a4;
+  if (res[0]!=0) res[0][18]=a4;
+  if (res[0]!=0) res[0][19]=a4;
+  if (res[0]!=0) res[0][20]=a4;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a4;
+  if (res[0]!=0) res[0][23]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f25(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_leg_unloaded_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_liftoff_unloaded_jac:(x[6],p[12])->(dg_dx[1x6]) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[1][6];
+  a1=arg[0][3];
+  a2=(a0*a1);
+  a3=arg[0][0];
+  a2=(a2/a3);
+  a4=(a2/a3);
+  a5=arg[0][1];
+  a6=CLIMB_F(sin)(a5);
+  a4=(a4*a6);
+  a7=arg[1][9];
+  a1=(a7*a1);
+  a8=(a1*a6);
+  a4=(a4-a8);
+  a8=arg[1][3];
+  a5=CLIMB_F(cos)(a5);
+  a9=(a8*a5);
+  a4=(a4+a9);
+  if (res[0]!=0) res[0][0]=a4;
+  a1=(a1*a3);
+  a1=(a1+a2);
+  a1=(a5*a1);
+  a2=(a8*a3);
+  a4=arg[1][1];
+  a8=(a8*a4);
+  a2=(a2-a8);
+  a8=arg[1][5];
+  a4=arg[0][2];
+  a4=(a8*a4);
+  a2=(a2+a4);
+  a2=(a6*a2);
+  a1=(a1+a2);
+  a1=(-a1);
+  if (res[0]!=0) res[0][1]=a1;
+  a8=(a8*a5);
+  if (res[0]!=0) res[0][2]=a8;
+  a8=(a3*a6);
+  a7=(a7*a8);
+  a6=(a6/a3);
+  a0=(a0*a6);
+  a7=(a7+a0);
+  a7=(-a7);
+  if (res[0]!=0) res[0][3]=a7;
+  a7=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a7;
+  if (res[0]!=0) res[0][5]=a7;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_alloc_mem(void) {
@@ -2960,7 +3462,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_unloaded_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2982,7 +3484,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_work_bytes(casa
 }
 
 /* parkourbot_e_reset_liftoff_unloaded:(x[6],p[12])->(x_plus[4]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3014,7 +3516,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_alloc_mem(void) {
@@ -3101,7 +3603,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_work_bytes(casadi_i
 }
 
 /* parkourbot_e_reset_liftoff_unloaded_jac:(x[6],p[12])->(dR_dx[4x6]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3159,7 +3661,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_alloc_mem(void) {
@@ -3224,7 +3726,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -3246,7 +3748,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_work_bytes(casa
 }
 
 /* parkourbot_e_guard_touchdown_jac:(x[4],p[12])->(dg_dx[1x4]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3272,7 +3774,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_alloc_mem(void) {
@@ -3337,7 +3839,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s9;
     default: return 0;
   }
 }
@@ -3359,7 +3861,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_work_bytes(casadi_int 
 }
 
 /* parkourbot_e_reset_touchdown:(x[4],p[12])->(x_plus[6]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3401,7 +3903,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_alloc_mem(void) {
@@ -3488,7 +3990,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_work_bytes(casadi_int *sz_
 }
 
 /* parkourbot_e_reset_touchdown_jac:(x[4],p[12])->(dR_dx[6x4]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3555,7 +4057,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_alloc_mem(void) {
@@ -3620,7 +4122,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -3642,7 +4144,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_work_bytes(casadi_int 
 }
 
 /* parkourbot_e_section_touchdown_to:(s[2],p[12])->(x[6],dx_ds[6x2]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3738,7 +4240,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_alloc_mem(void) {
@@ -3805,7 +4307,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsit
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s6;
-    case 1: return casadi_s13;
+    case 1: return casadi_s12;
     default: return 0;
   }
 }
@@ -3827,7 +4329,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_work_bytes(casadi_int
 }
 
 /* parkourbot_e_section_touchdown_from:(x[6],p[12])->(s[2],ds_dx[2x6]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3871,7 +4373,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from_alloc_mem(void) {
@@ -3938,7 +4440,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_spars
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s5;
-    case 1: return casadi_s14;
+    case 1: return casadi_s13;
     default: return 0;
   }
 }

@@ -500,6 +500,69 @@ int parkourbot_e_reset_liftoff_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define parkourbot_e_reset_liftoff_jac_SZ_RES 1
 #define parkourbot_e_reset_liftoff_jac_SZ_IW 0
 #define parkourbot_e_reset_liftoff_jac_SZ_W 0
+int parkourbot_e_guard_liftoff_leg_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_liftoff_leg_unloaded_jac_alloc_mem(void);
+int parkourbot_e_guard_liftoff_leg_unloaded_jac_init_mem(int mem);
+void parkourbot_e_guard_liftoff_leg_unloaded_jac_free_mem(int mem);
+int parkourbot_e_guard_liftoff_leg_unloaded_jac_checkout(void);
+void parkourbot_e_guard_liftoff_leg_unloaded_jac_release(int mem);
+void parkourbot_e_guard_liftoff_leg_unloaded_jac_incref(void);
+void parkourbot_e_guard_liftoff_leg_unloaded_jac_decref(void);
+casadi_int parkourbot_e_guard_liftoff_leg_unloaded_jac_n_in(void);
+casadi_int parkourbot_e_guard_liftoff_leg_unloaded_jac_n_out(void);
+casadi_real parkourbot_e_guard_liftoff_leg_unloaded_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_leg_unloaded_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_leg_unloaded_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_liftoff_leg_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_liftoff_leg_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_liftoff_leg_unloaded_jac_SZ_ARG 2
+#define parkourbot_e_guard_liftoff_leg_unloaded_jac_SZ_RES 1
+#define parkourbot_e_guard_liftoff_leg_unloaded_jac_SZ_IW 0
+#define parkourbot_e_guard_liftoff_leg_unloaded_jac_SZ_W 0
+int parkourbot_e_reset_liftoff_leg_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_leg_unloaded_alloc_mem(void);
+int parkourbot_e_reset_liftoff_leg_unloaded_init_mem(int mem);
+void parkourbot_e_reset_liftoff_leg_unloaded_free_mem(int mem);
+int parkourbot_e_reset_liftoff_leg_unloaded_checkout(void);
+void parkourbot_e_reset_liftoff_leg_unloaded_release(int mem);
+void parkourbot_e_reset_liftoff_leg_unloaded_incref(void);
+void parkourbot_e_reset_liftoff_leg_unloaded_decref(void);
+casadi_int parkourbot_e_reset_liftoff_leg_unloaded_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_leg_unloaded_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_leg_unloaded_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_leg_unloaded_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_leg_unloaded_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_leg_unloaded_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_leg_unloaded_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_leg_unloaded_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_leg_unloaded_SZ_RES 1
+#define parkourbot_e_reset_liftoff_leg_unloaded_SZ_IW 0
+#define parkourbot_e_reset_liftoff_leg_unloaded_SZ_W 0
+int parkourbot_e_reset_liftoff_leg_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_leg_unloaded_jac_alloc_mem(void);
+int parkourbot_e_reset_liftoff_leg_unloaded_jac_init_mem(int mem);
+void parkourbot_e_reset_liftoff_leg_unloaded_jac_free_mem(int mem);
+int parkourbot_e_reset_liftoff_leg_unloaded_jac_checkout(void);
+void parkourbot_e_reset_liftoff_leg_unloaded_jac_release(int mem);
+void parkourbot_e_reset_liftoff_leg_unloaded_jac_incref(void);
+void parkourbot_e_reset_liftoff_leg_unloaded_jac_decref(void);
+casadi_int parkourbot_e_reset_liftoff_leg_unloaded_jac_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_leg_unloaded_jac_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_leg_unloaded_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_leg_unloaded_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_leg_unloaded_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_leg_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_leg_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_leg_unloaded_jac_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_leg_unloaded_jac_SZ_RES 1
+#define parkourbot_e_reset_liftoff_leg_unloaded_jac_SZ_IW 0
+#define parkourbot_e_reset_liftoff_leg_unloaded_jac_SZ_W 0
 int parkourbot_e_guard_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_e_guard_liftoff_unloaded_jac_alloc_mem(void);
 int parkourbot_e_guard_liftoff_unloaded_jac_init_mem(int mem);

@@ -71,7 +71,12 @@ extern "C" {
 #define casadi_f44 CASADI_PREFIX(f44)
 #define casadi_f45 CASADI_PREFIX(f45)
 #define casadi_f46 CASADI_PREFIX(f46)
+#define casadi_f47 CASADI_PREFIX(f47)
+#define casadi_f48 CASADI_PREFIX(f48)
+#define casadi_f49 CASADI_PREFIX(f49)
 #define casadi_f5 CASADI_PREFIX(f5)
+#define casadi_f50 CASADI_PREFIX(f50)
+#define casadi_f51 CASADI_PREFIX(f51)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_f8 CASADI_PREFIX(f8)
@@ -85,6 +90,7 @@ extern "C" {
 #define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s15 CASADI_PREFIX(s15)
 #define casadi_s16 CASADI_PREFIX(s16)
+#define casadi_s17 CASADI_PREFIX(s17)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -127,19 +133,22 @@ static const casadi_int casadi_s9[8] = {1, 4, 0, 1, 1, 1, 1, 0};
 static const casadi_int casadi_s10[11] = 
   {1, 6, 0, 1, 1, 2, 2, 2,
   2, 0, 0};
-static const casadi_int casadi_s11[9] = 
+static const casadi_int casadi_s11[13] = 
+  {1, 6, 0, 1, 2, 3, 4, 4,
+  4, 0, 0, 0, 0};
+static const casadi_int casadi_s12[9] = 
   {1, 4, 0, 1, 1, 1, 2, 0,
   0};
-static const casadi_int casadi_s12[23] = 
+static const casadi_int casadi_s13[23] = 
   {4, 6, 0, 4, 8, 10, 12, 13,
   14, 0, 1, 2, 3, 0, 1, 2,
   3, 2, 3, 2, 3, 0, 1};
-static const casadi_int casadi_s13[14] = 
+static const casadi_int casadi_s14[14] = 
   {6, 4, 0, 0, 1, 3, 7, 5,
   2, 3, 1, 2, 3, 5};
-static const casadi_int casadi_s14[3] = {3, 1, 1};
-static const casadi_int casadi_s15[3] = {8, 1, 1};
-static const casadi_int casadi_s16[8] = {6, 1, 0, 4, 0, 1, 2, 3};
+static const casadi_int casadi_s15[3] = {3, 1, 1};
+static const casadi_int casadi_s16[3] = {8, 1, 1};
+static const casadi_int casadi_s17[8] = {6, 1, 0, 4, 0, 1, 2, 3};
 
 /* parkourbot_drawing_geometry:(p[12])->(geometry[5]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -2150,7 +2159,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_guard_liftoff_unloaded:(x[6],p[12])->(g) */
+/* parkourbot_guard_liftoff_leg_unloaded:(x[6],p[12])->(g) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2169,8 +2178,332 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f19(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_leg_unloaded_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_leg_unloaded_enabled:(x[6],p[12])->(conditions) */
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-1.5000000000000000e+00;
+  a1=arg[1]? arg[1][10] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f20(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_leg_unloaded_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_leg_unloaded_jac:(x[6],p[12])->(dg_dx[1x6,2nz]) */
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[1]? arg[1][3] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][5] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f21(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_leg_unloaded_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_unloaded:(x[6],p[12])->(g) */
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][5] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a0=(a0*a1);
+  a1=arg[0]? arg[0][1] : 0;
+  a2=cos(a1);
+  a0=(a0*a2);
+  a3=arg[1]? arg[1][3] : 0;
+  a4=arg[1]? arg[1][1] : 0;
+  a4=(a3*a4);
+  a4=(a4*a2);
+  a0=(a0-a4);
+  a4=arg[0]? arg[0][0] : 0;
+  a3=(a3*a4);
+  a3=(a3*a2);
+  a0=(a0+a3);
+  a3=arg[1]? arg[1][6] : 0;
+  a2=arg[0]? arg[0][3] : 0;
+  a3=(a3*a2);
+  a3=(a3/a4);
+  a1=sin(a1);
+  a3=(a3*a1);
+  a0=(a0-a3);
+  a3=arg[1]? arg[1][9] : 0;
+  a3=(a3*a2);
+  a3=(a3*a4);
+  a3=(a3*a1);
+  a0=(a0-a3);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_alloc_mem(void) {
@@ -2256,8 +2589,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_work_bytes(casadi_int
   return 0;
 }
 
-/* parkourbot_guard_liftoff_unloaded_enabled:(x[6],p[12])->(conditions) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff_unloaded_enabled:(x[6],p[12])->(conditions[2]) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2266,11 +2599,14 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a1=arg[1]? arg[1][10] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
+  a0=1.5000000000000000e+00;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][1]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_enabled_alloc_mem(void) {
@@ -2335,7 +2671,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -2356,21 +2692,59 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_enabled_work_bytes(ca
   return 0;
 }
 
-/* parkourbot_guard_liftoff_unloaded_jac:(x[6],p[12])->(dg_dx[1x6,2nz]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff_unloaded_jac:(x[6],p[12])->(dg_dx[1x6,4nz]) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0;
-  a0=arg[1]? arg[1][3] : 0;
-  if (res[0]!=0) res[0][0]=a0;
-  a0=arg[1]? arg[1][5] : 0;
-  if (res[0]!=0) res[0][1]=a0;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[1]? arg[1][6] : 0;
+  a1=arg[0]? arg[0][3] : 0;
+  a2=(a0*a1);
+  a3=arg[0]? arg[0][0] : 0;
+  a2=(a2/a3);
+  a4=(a2/a3);
+  a5=arg[0]? arg[0][1] : 0;
+  a6=sin(a5);
+  a4=(a4*a6);
+  a7=arg[1]? arg[1][9] : 0;
+  a1=(a7*a1);
+  a8=(a1*a6);
+  a4=(a4-a8);
+  a8=arg[1]? arg[1][3] : 0;
+  a5=cos(a5);
+  a9=(a8*a5);
+  a4=(a4+a9);
+  if (res[0]!=0) res[0][0]=a4;
+  a1=(a1*a3);
+  a1=(a1+a2);
+  a1=(a5*a1);
+  a2=(a8*a3);
+  a4=arg[1]? arg[1][1] : 0;
+  a8=(a8*a4);
+  a2=(a2-a8);
+  a8=arg[1]? arg[1][5] : 0;
+  a4=arg[0]? arg[0][2] : 0;
+  a4=(a8*a4);
+  a2=(a2+a4);
+  a2=(a6*a2);
+  a1=(a1+a2);
+  a1=(-a1);
+  if (res[0]!=0) res[0][1]=a1;
+  a8=(a8*a5);
+  if (res[0]!=0) res[0][2]=a8;
+  a8=(a3*a6);
+  a7=(a7*a8);
+  a6=(a6/a3);
+  a0=(a0*a6);
+  a7=(a7+a0);
+  a7=(-a7);
+  if (res[0]!=0) res[0][3]=a7;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_jac_alloc_mem(void) {
@@ -2435,7 +2809,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2457,7 +2831,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_jac_work_bytes(casadi
 }
 
 /* parkourbot_guard_touchdown:(x[4],p[12])->(g) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2483,7 +2857,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_alloc_mem(void) {
@@ -2570,7 +2944,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_work_bytes(casadi_int *sz_ar
 }
 
 /* parkourbot_guard_touchdown_jac:(x[4],p[12])->(dg_dx[1x4,2nz]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2593,7 +2967,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f26(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac_alloc_mem(void) {
@@ -2658,7 +3032,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -2680,7 +3054,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac_work_bytes(casadi_int *s
 }
 
 /* parkourbot_params_to_groups:(p[12])->(groups[9]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2727,7 +3101,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f27(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups_alloc_mem(void) {
@@ -2812,7 +3186,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups_work_bytes(casadi_int *sz_a
 }
 
 /* parkourbot_reset_liftoff:(x[6],p[12])->(x_plus[4]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2844,7 +3218,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_alloc_mem(void) {
@@ -2931,7 +3305,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_work_bytes(casadi_int *sz_arg,
 }
 
 /* parkourbot_reset_liftoff_jac:(x[6],p[12])->(dxplus_dx[4x6,14nz]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2978,7 +3352,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac_alloc_mem(void) {
@@ -3043,7 +3417,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_jac_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -3064,8 +3438,261 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
+/* parkourbot_reset_liftoff_leg_unloaded:(x[6],p[12])->(x_plus[4]) */
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0]? arg[0][4] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=arg[0]? arg[0][1] : 0;
+  a3=cos(a2);
+  a4=(a1*a3);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  a2=sin(a2);
+  a4=(a1*a2);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a4=(a0*a3);
+  a5=arg[0]? arg[0][3] : 0;
+  a5=(a5*a1);
+  a1=(a5*a2);
+  a4=(a4-a1);
+  if (res[0]!=0) res[0][2]=a4;
+  a0=(a0*a2);
+  a5=(a5*a3);
+  a0=(a0+a5);
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f30(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_leg_unloaded_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_leg_unloaded_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_leg_unloaded_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_leg_unloaded_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_leg_unloaded_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_leg_unloaded_jac:(x[6],p[12])->(dxplus_dx[4x6,14nz]) */
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[0]? arg[0][1] : 0;
+  a1=cos(a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a0=sin(a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=arg[0]? arg[0][3] : 0;
+  a3=(a0*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  a3=(a1*a2);
+  if (res[0]!=0) res[0][3]=a3;
+  a3=arg[0]? arg[0][0] : 0;
+  a4=(a3*a0);
+  a4=(-a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a4=(a3*a1);
+  if (res[0]!=0) res[0][5]=a4;
+  a4=arg[0]? arg[0][2] : 0;
+  a5=(a4*a0);
+  a2=(a2*a3);
+  a6=(a2*a1);
+  a5=(a5+a6);
+  a5=(-a5);
+  if (res[0]!=0) res[0][6]=a5;
+  a4=(a4*a1);
+  a2=(a2*a0);
+  a4=(a4-a2);
+  if (res[0]!=0) res[0][7]=a4;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a0;
+  a0=(a0*a3);
+  a0=(-a0);
+  if (res[0]!=0) res[0][10]=a0;
+  a1=(a1*a3);
+  if (res[0]!=0) res[0][11]=a1;
+  a1=1.;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f31(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_leg_unloaded_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_leg_unloaded_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_leg_unloaded_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_leg_unloaded_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_leg_unloaded_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s13;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* parkourbot_reset_liftoff_unloaded:(x[6],p[12])->(x_plus[4]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3097,7 +3724,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_alloc_mem(void) {
@@ -3184,7 +3811,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_work_bytes(casadi_int
 }
 
 /* parkourbot_reset_liftoff_unloaded_jac:(x[6],p[12])->(dxplus_dx[4x6,14nz]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3231,7 +3858,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_jac_alloc_mem(void) {
@@ -3296,7 +3923,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -3318,7 +3945,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_jac_work_bytes(casadi
 }
 
 /* parkourbot_reset_touchdown:(x[4],p[12])->(x_plus[6]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3360,7 +3987,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_alloc_mem(void) {
@@ -3447,7 +4074,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_work_bytes(casadi_int *sz_ar
 }
 
 /* parkourbot_reset_touchdown_jac:(x[4],p[12])->(dxplus_dx[6x4,7nz]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3496,7 +4123,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac_alloc_mem(void) {
@@ -3561,7 +4188,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -3583,7 +4210,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac_work_bytes(casadi_int *s
 }
 
 /* parkourbot_scales:(p[12])->(length_time_mass[3]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3600,7 +4227,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f36(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_scales_alloc_mem(void) {
@@ -3663,7 +4290,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_scales_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_scales_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -3685,7 +4312,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_scales_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* parkourbot_section_touchdown_from_state:(x[6],p[12])->(s[2]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3709,7 +4336,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state_alloc_mem(void) {
@@ -3796,7 +4423,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state_work_bytes(casa
 }
 
 /* parkourbot_section_touchdown_search_box:(p[12])->(low[2],high[2]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3821,7 +4448,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box_alloc_mem(void) {
@@ -3908,7 +4535,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box_work_bytes(casa
 }
 
 /* parkourbot_section_touchdown_to_state:(s[2],p[12])->(x[6]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3953,7 +4580,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state_alloc_mem(void) {
@@ -4040,7 +4667,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state_work_bytes(casadi
 }
 
 /* parkourbot_stance_base:(x[6],p[12])->(base[4]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4072,7 +4699,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_base_alloc_mem(void) {
@@ -4159,7 +4786,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_base_work_bytes(casadi_int *sz_arg, c
 }
 
 /* parkourbot_stance_bias:(x[6],p[12])->(h[2]) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4209,7 +4836,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f41(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_bias_alloc_mem(void) {
@@ -4296,7 +4923,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_bias_work_bytes(casadi_int *sz_arg, c
 }
 
 /* parkourbot_stance_contact_force:(x[6],p[12])->(lambda[2],lambda_nt[2]) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4345,7 +4972,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f42(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force_alloc_mem(void) {
@@ -4434,7 +5061,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force_work_bytes(casadi_int *
 }
 
 /* parkourbot_stance_drawing:(x[6],p[12])->(points[8]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4471,7 +5098,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f43(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing_alloc_mem(void) {
@@ -4536,7 +5163,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_drawing_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -4558,7 +5185,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing_work_bytes(casadi_int *sz_arg
 }
 
 /* parkourbot_stance_energy:(x[6],p[12])->(E) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4602,7 +5229,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f44(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_energy_alloc_mem(void) {
@@ -4689,7 +5316,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_energy_work_bytes(casadi_int *sz_arg,
 }
 
 /* parkourbot_stance_kinematics:(x[6],p[12])->(bodies[6]) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4724,7 +5351,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f45(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics_alloc_mem(void) {
@@ -4811,7 +5438,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics_work_bytes(casadi_int *sz_
 }
 
 /* parkourbot_stance_mass_matrix:(x[6],p[12])->(M[2x2]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4829,7 +5456,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f46(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix_alloc_mem(void) {
@@ -4916,7 +5543,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix_work_bytes(casadi_int *sz
 }
 
 /* parkourbot_stance_max_duration:(p[12])->(T_max) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4932,7 +5559,7 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
+  return casadi_f47(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration_alloc_mem(void) {
@@ -5017,7 +5644,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration_work_bytes(casadi_int *s
 }
 
 /* parkourbot_stance_rhs:(x[6],p[12])->(xdot[6x1,4nz]) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5074,7 +5701,7 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f48(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_alloc_mem(void) {
@@ -5139,7 +5766,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -5161,7 +5788,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* parkourbot_stance_rhs_nd:(xhat[6],groups[9])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5230,7 +5857,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f49(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd_alloc_mem(void) {
@@ -5296,7 +5923,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_nd_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s17;
     case 1: return casadi_s3;
     default: return 0;
   }
@@ -5319,7 +5946,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd_work_bytes(casadi_int *sz_arg,
 }
 
 /* parkourbot_stance_state_scale:(p[12])->(scale[6]) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5341,7 +5968,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f50(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale_alloc_mem(void) {
@@ -5426,7 +6053,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale_work_bytes(casadi_int *sz
 }
 
 /* parkourbot_stance_time_scale:(p[12])->(t_scale) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5440,7 +6067,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_time_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f46(arg, res, iw, w, mem);
+  return casadi_f51(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_time_scale_alloc_mem(void) {

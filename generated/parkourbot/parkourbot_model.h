@@ -18,7 +18,7 @@
 #define PARKOURBOT_P_psi0 7 /* rad: leg angle at touch-down (30 deg, Fig 5.6a); with a leg sweep, the angle at the apex of the flight */
 #define PARKOURBOT_P_zeta0_hat 8 /* 1: leg length at touch-down over l0 (retraction, energy input) */
 #define PARKOURBOT_P_c_t 9 /* N*s/m: linear drag on the body's velocity across the leg (the drag reading of Eq 5.3's -c_psi_hat psi_hat'; 1.54 gives c_t_hat = 0.4770 = c/sqrt(g/l0) with Table 5.1's c = 1, which reproduces Fig 5.6) */
-#define PARKOURBOT_P_liftoff_reading 10 /* 1: stance end: 0 leg at rest length (thesis), 1 axial leg force vanishes (the wall never pulls) */
+#define PARKOURBOT_P_liftoff_reading 10 /* 1: stance end: 0 leg at rest length (thesis), 1 foot normal force zero (the wall never pulls), 2 axial leg force zero */
 #define PARKOURBOT_P_sweep 11 /* rad*s/m: leg sweep in flight: the touch-down angle is psi0 - sweep*y_dot (psi0 at the apex; sweep*g is the sweep rate in rad/s, Seyfarth 2003) */
 
 static const double parkourbot_default_params[PARKOURBOT_N_PARAMS] = {
