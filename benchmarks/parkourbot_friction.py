@@ -55,7 +55,7 @@ def gait(model, reading, period, controls):
 
 def main():
     m = load_model("parkourbot")
-    print("| gait | lift-off | max abs multiplier | climb per leap (mm) | wall pulls (max N) | needed mu (stance) | needed mu (loaded) | "
+    print("| gait | lift-off | max abs multiplier | climb per leap (mm) | wall pulls (max N) | needed mu (stance) | needed mu (loaded) | foot force along the leg: max abs tan psi | "
           + " | ".join(f"mu {mu}" for mu in MUS) + " |")
     print("|" + "---|" * (8 + len(MUS)))
     for name, period, controls in GAITS:
