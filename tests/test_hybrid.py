@@ -80,7 +80,9 @@ class RefSim:
 
             def e(_t, z, gf=gf):
                 return float(gf(z[:n], p))
-            e.terminal = True
+            # a guard with enabling conditions fires only at a crossing where they all hold
+            # (model.json enabled_when): its crossings are recorded and the first enabled one kept
+            e.terminal = m.functions.get(f"guard_{g}_enabled") is None
             e.direction = self.desc["guards"][g]["direction"]
             evs.append(e)
         T = float(m.functions[f"{phase}_max_duration"](p))
@@ -90,8 +92,10 @@ class RefSim:
         assert sol.status >= 0, sol.message
         hit = None
         for g, te, ye in zip(guards, sol.t_events or [], sol.y_events or []):
-            if len(te) and (hit is None or te[0] < hit[1]):
-                hit = (g, te[0], ye[0])
+            en = m.functions.get(f"guard_{g}_enabled")
+            ok = [k for k in range(len(te)) if en is None or np.all(_vec(en(ye[k][:n], p)) > 0)]
+            if ok and (hit is None or te[ok[0]] < hit[1]):
+                hit = (g, te[ok[0]], ye[ok[0]])
         if hit is None:
             return None, sol.t[-1], sol.y[:, -1], sol
         return hit[0], hit[1], hit[2], sol
