@@ -10,13 +10,14 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from . import dsac, dtar, parkourbot
+from . import dsac, dtar, friction, parkourbot
 
 
 ENTRIES = ("dsac_omega", "dsac_inertia", "dsac_gamma", "dsac_amplitude", "dsac_sweep", "dsac_spectra", "dsac_limping",
-           "dsac_prototype", "parkourbot_fig56", "parkourbot_energy", "parkourbot_height_control",
+           "dsac_friction", "dsac_prototype", "parkourbot_fig56", "parkourbot_energy", "parkourbot_height_control",
            "parkourbot_leg_sweep", "parkourbot_metastable", "dtar_readings")
 _MODULES = {"dsac": dsac, "parkourbot": parkourbot, "dtar": dtar}   # an entry's module is its name's prefix
+_OWN_MODULE = {"dsac_friction": friction}                             # ... unless it has one of its own
 
 
 def build_gallery(out_dir="docs", fast=True, log=print, only=None):
@@ -31,7 +32,7 @@ def build_gallery(out_dir="docs", fast=True, log=print, only=None):
         if only and name not in only:
             continue
         t0 = time.perf_counter()
-        fn = getattr(_MODULES[name.split('_')[0]], name)
+        fn = getattr(_OWN_MODULE.get(name) or _MODULES[name.split('_')[0]], name)
         if name == "dsac_limping":
             if omega is None:
                 omega = dsac.dsac_omega(figs, fast, log)

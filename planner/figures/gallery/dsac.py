@@ -8,7 +8,10 @@ from .common import _continue, _fmt_bifs
 DSAC_GUESS = [0.4708, -2.4174, 3.4994]      # a point near the period-1 gait at I1 = 1e-3, omega = 10
 
 
-LIMP_GUESS = [-0.0303, -5.3703, 3.1069]     # near the period-2 gait at I1 = 1e-3, omega = 23.3
+# the stable limping (period-2) gait at I1 = 1e-3 exists between its fold (omega = 23.0327) and its
+# border collision (23.0704: beyond it a release sends the tip into the take-off wall)
+OMEGA_LIMP = 23.05
+LIMP_GUESS = [0.0053, -5.3175, 3.1477]      # near the period-2 gait at I1 = 1e-3, omega = 23.05
 
 
 def dsac_omega(out, fast, log):
@@ -217,10 +220,11 @@ def dsac_spectra(out, fast, log):
     cases = []
     p10 = m.with_params({"I1": 1e-3, "omega": 10})
     cases.append(("omega = 10, period 1", p10, find_fixed_point(m, "release", p10, guesses=[DSAC_GUESS])))
-    p23 = m.with_params({"I1": 1e-3, "omega": 23.3})
-    cases.append(("omega = 23.3, period 1", p23, find_fixed_point(m, "release", p23, guesses=[[0.434, -4.41, 3.5008]])))
-    cases.append(("omega = 23.3, period 2 (limping)", p23,
-                  find_fixed_point(m, "release", p23, period=2, guesses=[LIMP_GUESS])))
+    pl = m.with_params({"I1": 1e-3, "omega": OMEGA_LIMP})
+    cases.append((f"omega = {OMEGA_LIMP:g}, period 1", pl,
+                  find_fixed_point(m, "release", pl, guesses=[[0.434, -4.41, 3.5008]])))
+    cases.append((f"omega = {OMEGA_LIMP:g}, period 2 (limping)", pl,
+                  find_fixed_point(m, "release", pl, period=2, guesses=[LIMP_GUESS])))
     fig, axes = plt.subplots(len(cases), 1, figsize=(5.6, 6.0), sharex=True)
     ratios = []
     for ax, (label, p, o) in zip(axes, cases):
@@ -235,14 +239,18 @@ def dsac_spectra(out, fast, log):
     fig.savefig(path)
     plt.close(fig)
     here = ("Welch spectra (Hamming window) of theta over 64 leaps; power at half the leap frequency relative to "
-            "the fundamental: " + ", ".join(f"{lab}: {r:.1e}" for (lab, _p, _o), r in zip(cases, ratios)) + ".")
+            "the fundamental: " + ", ".join(f"{lab}: {r:.1e}" for (lab, _p, _o), r in zip(cases, ratios)) + ". "
+            + "; ".join(f"{lab}: {'stable' if o.stable else 'unstable'}, max |multiplier| {o.max_abs_multiplier:.4f}"
+                        for lab, _p, o in cases) + ".")
+    limp = cases[-1][2]
     return {"id": "dsac-spectra", "title": "DSAC: power spectra of period-1 and period-2 gaits (Fig 3.12)",
             "figure": path.name,
             "thesis": "Period 1 at omega = 10 (fundamental and harmonics); at omega = 15 a component at half the "
                       "fundamental appears (period 2).",
             "here": here,
-            "verdict": "the instrument is reproduced (a subharmonic marks the period-2 gait); the period-2 gait "
-                       "exists at omega = 23.3, not 15",
+            "verdict": "the instrument is reproduced (a subharmonic marks the period-2 gait); the "
+                       f"{'stable' if limp.stable else 'unstable'} period-2 gait exists at omega = {OMEGA_LIMP:g} "
+                       "(between its fold and its border collision), not 15",
             "data": {"ratios": ratios}}
 
 

@@ -1,0 +1,180 @@
+"""The gallery's friction entry (issue 16, thesis Sec 7.1.1): the DSAC at I1 = 1e-3 with a Coulomb
+tip, its gaits against mu_wall at omega = 10 and 15 and the continuation in mu_wall."""
+from __future__ import annotations
+
+import numpy as np
+
+from ...sim.model import ModelError, load_model
+from .common import _continue
+
+MUS = (0.3, 0.5, 0.8, 1.0, 1.5, 3.0, 10.0)
+OMEGAS = (10.0, 15.0)
+MU_RANGE = (0.2, 10.0)
+SECTION = "release_sliding"          # a release may slide: the tip's velocity along the wall is a coordinate
+
+
+def _start(omega):
+    """The one start of the forward iteration (theta, theta_dot, y_dot, tau): near the no-slip gait."""
+    return np.array([0.47, -0.24 * omega, 0.0, 3.5])
+
+
+def friction_table(m, omegas=OMEGAS, mus=MUS, leaps=300):
+    """Per (omega, mu): the attractor of `leaps` maps from one start, its fixed point on
+    release_sliding (shooting, exact monodromy) and the stance's contact modes; or why no gait."""
+    from ...sim.poincare import Section, poincare_map
+    from ...sim.shooting import find_fixed_point, orbit_to_dict
+    sec = Section(m, SECTION)
+    rows = []
+    for omega in omegas:
+        for mu in mus:
+            p = m.with_params({"I1": 1e-3, "omega": omega, "mu_wall": mu})
+            row = {"omega": omega, "mu_wall": mu, "orbit": None, "reason": None, "modes": None}
+            r = poincare_map(m, sec, _start(omega), p, leaps=leaps)
+            if not r.ok:
+                row["reason"] = r.message
+            else:
+                try:
+                    o = find_fixed_point(m, SECTION, p, guesses=[r.s])
+                except ModelError as exc:
+                    row["reason"] = f"the attractor is not a period-1 gait ({exc})"
+                else:
+                    row["orbit"] = o
+                    row["modes"] = orbit_to_dict(m, o)["contact_modes"] + ["release"]
+            rows.append(row)
+    return rows
+
+
+def _segments(m, rows, omega):
+    """The period-1 branches in mu_wall through every gait of the table at this omega, each
+    continued over MU_RANGE until it ends (a border collision where the contact-mode sequence
+    changes, or a fold/loss); a seed on a branch already found adds nothing."""
+    segs = []
+    for row in rows:
+        o = row["orbit"]
+        if row["omega"] != omega or o is None:
+            continue
+        if any(s["lo"] - 1e-9 <= row["mu_wall"] <= s["hi"] + 1e-9 for s in segs):
+            continue
+        p = m.with_params({"I1": 1e-3, "omega": omega, "mu_wall": row["mu_wall"]})
+        _pb, _b, bifs, d = _continue(m, SECTION, p, "mu_wall", *MU_RANGE, [o.points[0]], switch=False)
+        pts = sorted((q for b in d["branches"] for q in b["points"]), key=lambda q: q["value"])
+        segs.append({"lo": pts[0]["value"], "hi": pts[-1]["value"], "points": pts, "bifs": bifs,
+                     "modes": row["modes"], "ends": [b["end"] for b in d["branches"]]})
+    return sorted(segs, key=lambda s: s["lo"])
+
+
+def _climb_zero(m, omega, seg):
+    """mu_wall where the stable gait of a segment turns from descending to climbing (Brent's method
+    on the shooting fixed point's climb per leap), or None."""
+    from scipy.optimize import brentq
+    from ...sim.shooting import find_fixed_point
+    pts = seg["points"]
+    for a, b in zip(pts, pts[1:]):
+        if a["climb_per_leap"] * b["climb_per_leap"] < 0:
+            guess = [np.array(a["section_point"])]
+
+            def climb(mu):
+                p = m.with_params({"I1": 1e-3, "omega": omega, "mu_wall": mu})
+                return find_fixed_point(m, SECTION, p, guesses=guess).climb_per_leap
+            return brentq(climb, a["value"], b["value"], xtol=1e-7)
+    return None
+
+
+def _figure(path, segs_by_omega, rows):
+    import matplotlib.pyplot as plt
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.0, 5.6), sharex=True)
+    colors = {10.0: "C0", 15.0: "C3"}
+    for omega, segs in segs_by_omega.items():
+        col = colors[omega]
+        for k, s in enumerate(segs):
+            v = np.array([q["value"] for q in s["points"]])
+            c = np.array([q["climb_per_leap"] for q in s["points"]]) * 1e3
+            mm = np.array([q["max_abs_multiplier"] for q in s["points"]])
+            st = np.array([q["stable"] for q in s["points"]])
+            lab = f"omega = {omega:g} rad/s" if k == 0 else None
+            for ax, y in ((a1, c), (a2, mm)):
+                ax.plot(v, np.where(st, y, np.nan), "-", color=col, lw=1.6, label=lab if ax is a1 else None)
+                ax.plot(v, np.where(~st, y, np.nan), "--", color=col, lw=1.0)
+            for b in s["bifs"]:
+                mk = "*" if b.type == "neimark_sacker" else "|"
+                for ax, y in ((a1, c), (a2, mm)):          # on the branch, between its computed points
+                    ax.plot([b.value], [np.interp(b.value, v, y)], mk, color="k", ms=10 if mk == "*" else 8,
+                            mfc="gold" if mk == "*" else None, zorder=5)
+        tab = [r for r in rows if r["omega"] == omega and r["orbit"] is not None]
+        a1.plot([r["mu_wall"] for r in tab], [r["orbit"].climb_per_leap * 1e3 for r in tab], "o", color=col, mfc="none")
+        a2.plot([r["mu_wall"] for r in tab], [r["orbit"].max_abs_multiplier for r in tab], "o", color=col, mfc="none")
+    a1.axhline(0.0, color="0.5", lw=0.7)
+    a2.axhline(1.0, color="0.5", lw=0.7)
+    a1.plot([], [], "*", color="k", mfc="gold", ms=10, label="Neimark-Sacker")
+    a1.plot([], [], "|", color="k", ms=8, label="border collision (modes change)")
+    a1.plot([], [], "o", color="0.3", mfc="none", label="forward iteration + shooting")
+    a1.plot([], [], "--", color="0.3", lw=1.0, label="unstable")
+    a1.legend(fontsize=7, loc="best")
+    a1.set_ylabel("climb per leap [mm]")
+    a2.set_ylabel("max |multiplier|")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+    a2.set_xscale("log")
+    a2.set_xticks([0.3, 0.5, 0.8, 1, 1.5, 2, 3, 4])
+    a2.xaxis.set_major_formatter(ScalarFormatter())
+    a2.xaxis.set_minor_formatter(NullFormatter())
+    a2.set_xlabel("friction coefficient mu_wall at the tip")
+    a1.set_title("DSAC, I1 = 1e-3, Coulomb tip: period-1 gaits against mu_wall", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def _row_text(r):
+    if r["orbit"] is None:
+        return f"| {r['omega']:g} | {r['mu_wall']:g} | no gait from this start: {r['reason']} | | |"
+    o = r["orbit"]
+    return (f"| {r['omega']:g} | {r['mu_wall']:g} | {o.max_abs_multiplier:.4f} ({'stable' if o.stable else 'unstable'}) "
+            f"| {o.climb_per_leap * 1e3:+.3f} | {' -> '.join(r['modes'])} |")
+
+
+def dsac_friction(out, fast, log):
+    """Sec 7.1.1 / issue 16: the DSAC's gaits with a Coulomb tip against mu_wall."""
+    m = load_model("dsac")
+    rows = friction_table(m)
+    segs = {w: _segments(m, rows, w) for w in OMEGAS}
+    path = out / "dsac_friction_mu.png"
+    _figure(path, segs, rows)
+    ten = segs[10.0]
+    ns = [b for s in ten for b in s["bifs"] if b.type == "neimark_sacker"]
+    zero = next((z for z in (_climb_zero(m, 10.0, s) for s in ten) if z is not None), None)
+    parts = []
+    for w in OMEGAS:
+        parts.append(f"omega = {w:g}: " + "; ".join(
+            f"mu_wall in [{s['lo']:.4f}, {s['hi']:.4f}] ({' -> '.join(s['modes'])}, max |multiplier| "
+            f"{min(q['max_abs_multiplier'] for q in s['points']):.4f} to "
+            f"{max(q['max_abs_multiplier'] for q in s['points']):.4f})" for s in segs[w]))
+    here = ("Forward iteration (300 leaps) from one start near the no-slip gait, its fixed point on "
+            "release_sliding by shooting (exact monodromy), the stance's contact modes (slip- is the tip "
+            "sliding down the wall, slip+ up):\n\n"
+            "| omega (rad/s) | mu_wall | max abs multiplier | climb per leap (mm) | stance modes |\n|---|---|---|---|---|\n"
+            + "\n".join(_row_text(r) for r in rows) + "\n\n"
+            "Continuation in mu_wall from every gait of the table, over [0.2, 10]; a branch ends where the "
+            "sequence of contact modes changes (a border collision; the next branch starts there) or where "
+            "the corrector is lost (near mu_wall = 4 the slip at release approaches Painleve's paradox). "
+            + ". ".join(parts) + ". ")
+    if ns:
+        here += (f"At omega = 10 the gait loses stability at mu_wall = {ns[0].value:.4f} in a Neimark-Sacker "
+                 f"bifurcation ({ns[0].detail}); below it the orbit is unstable. ")
+    ns15 = [b for s in segs[15.0] for b in s["bifs"] if b.type == "neimark_sacker"]
+    if ns15:
+        here += f"At omega = 15 the same happens at mu_wall = {ns15[0].value:.4f} ({ns15[0].detail}). "
+    if zero is not None:
+        here += (f"The stable gait descends below mu_wall = {zero:.4f} and climbs above it: the smallest "
+                 f"friction coefficient of a stable climbing gait at omega = 10 is {zero:.4f}.")
+    verdict = ("beyond the thesis (its no-slip pin needs unbounded friction at release): "
+               + (f"stable climbing at omega = 10 needs mu_wall >= {zero:.3f}" if zero is not None else
+                  "no stable climbing gait at omega = 10")
+               + (f"; the gait ends below in a Neimark-Sacker bifurcation at {ns[0].value:.4f}" if ns else ""))
+    return {"id": "dsac-friction", "title": "DSAC with a Coulomb tip: gaits against mu_wall (Sec 7.1.1, issue 16)",
+            "figure": path.name,
+            "thesis": "The stance is a no-slip pin that releases when the normal force reaches zero (Sec 3.2); "
+                      "Sec 7.1.1 names stick-slip transitions and a more general impact model as future work.",
+            "here": here, "verdict": verdict,
+            "data": {"rows": [{k: v for k, v in r.items() if k != "orbit"} for r in rows],
+                     "neimark_sacker": ns[0].value if ns else None,
+                     "neimark_sacker_15": ns15[0].value if ns15 else None, "climb_zero": zero}}
