@@ -77,6 +77,33 @@ def gait_rows(out: str, log=_stderr) -> list:
     return rows
 
 
+# issue 16: the DSAC gait under the consistent contact model (a Coulomb tip at this coefficient),
+# beside the thesis's no-slip pin (mu_wall = inf), at the gait the README's pictures show
+FRICTION_GAIT = {"I1": 1e-3, "omega": 10.0}
+FRICTION_MU = 0.8
+
+
+def friction_lines() -> list:
+    """The DSAC's verified period-1 gait at FRICTION_GAIT with the no-slip pin and with a Coulomb
+    tip (mu_wall = FRICTION_MU): stance modes, multipliers, stability, climb per leap, as lines."""
+    from climb.planner.sim.accuracy import find_verified_fixed_point
+    from climb.planner.sim.model import load_model, section_name
+    from climb.planner.sim.shooting import orbit_to_dict
+    m = load_model("dsac")
+    lines = [f"\nthe DSAC gait (I1 = {FRICTION_GAIT['I1']:g}, omega = {FRICTION_GAIT['omega']:g}) under the consistent "
+             f"contact model (Coulomb friction at the tip, mu_wall = {FRICTION_MU:g}) beside the thesis's no-slip pin:",
+             "  contact | section | stance modes | max|mu| | stable | climb/leap [mm] | multipliers"]
+    for label, mu in (("no-slip pin (mu_wall = inf)", float("inf")), (f"Coulomb, mu_wall = {FRICTION_MU:g}", FRICTION_MU)):
+        p = m.with_params({**FRICTION_GAIT, "mu_wall": mu})
+        sec = section_name(m, None, p)
+        o = find_verified_fixed_point(m, sec, p)
+        modes = " -> ".join(orbit_to_dict(m, o)["contact_modes"] + ["release"])
+        mults = ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" for z in o.multipliers)
+        lines.append(f"  {label} | {sec} | {modes} | {o.max_abs_multiplier:.4f} | {'yes' if o.stable else 'no'} | "
+                     f"{o.climb_per_leap * 1e3:+.3f} | {mults}")
+    return lines
+
+
 # issue 18: the plan's success over a robot a few percent off its spec
 MAIN_JOB_UNCERTAIN = ("k=525±5%", "m=1.54±3%", "c_zeta=1.54±20%", "c_t=1.54±20%")
 
@@ -137,6 +164,8 @@ def main_job(out: str = "climb-out", say=print, log=_stderr):
     say(" | ".join(head))
     for r in rows:
         say(" | ".join(r))
+    for line in friction_lines():
+        say(line)
     for line in known_terrain_plan(out):
         say(line)
     from climb.planner.figures.animation import main_job_pictures

@@ -134,6 +134,46 @@ def test_main_job(tmp_path):
     assert "psi0=0.35,d=0.35" not in out
     for f in ("parkourbot_basins.png", "parkourbot_graph.png", "parkourbot_plan_run.png"):
         assert (tmp_path / f).stat().st_size > 20000
+    _check_main_job_friction(out)
+
+
+def _check_main_job_friction(out):
+    """issue 16: the main job prints the DSAC gait (I1 = 1e-3, omega = 10) with a Coulomb tip at
+    mu_wall = 0.8 beside the no-slip pin. Second method: forward iteration of the CasADi map (not
+    the compiled engine, no shooting): its attractor's leap climbs what the row says, its distance
+    to the attractor contracts at the printed max |multiplier|, and the no-slip row is the gait
+    that descends 9.73 mm a leap (README, Fig 3.8a)."""
+    from conftest import model
+    from climb.planner.sim.poincare import Section, poincare_map
+    m = model("dsac")
+    rows = {}
+    for ln in out.splitlines():
+        cells = [c.strip() for c in ln.split("|")]
+        if cells[0].startswith(("no-slip pin", "Coulomb, mu_wall")):
+            rows[cells[0]] = cells
+    pin, slip = rows["no-slip pin (mu_wall = inf)"], rows["Coulomb, mu_wall = 0.8"]
+    assert pin[1:3] == ["release", "stick -> release"] and abs(float(pin[5]) + 9.73) < 0.005
+    assert slip[1] == "release_sliding" and slip[4] == "yes"
+    sec = Section(m, "release_sliding")
+    p = m.with_params({"I1": 1e-3, "omega": 10.0, "mu_wall": 0.8})
+    x, pts = np.array([0.47, -2.4, 0.0, 3.5]), []
+    for _k in range(160):
+        r = poincare_map(m, sec, x, p, leaps=1, engine="casadi")
+        assert r.ok, r.message
+        x = r.s
+        pts.append(x)
+    d = np.array([np.max(np.abs(sec.diff(q, pts[-1]))) for q in pts[:110]])
+    rate = np.exp(np.polyfit(np.arange(10, 110), np.log(d[10:]), 1)[0])
+    assert abs(rate - float(slip[3])) < 3e-3, (rate, slip)
+    rr = poincare_map(m, sec, pts[-1], p, leaps=1, record=True, engine="casadi")
+    segs = rr.trajectory.segments
+
+    def height(seg, k):
+        return seg.x[k][m.desc["phases"][seg.phase]["state"].index("y")]
+    assert abs((height(segs[-1], -1) - height(segs[0], 0)) * 1e3 - float(slip[5])) < 2e-3
+    modes = ["slip" + ("+" if "pos" in s.phase else "-") if "slip" in s.phase else "stick"
+             for s in segs if m.desc["phases"][s.phase]["contacts"]]
+    assert " -> ".join(modes + ["release"]) == slip[2]
 
 
 @pytest.mark.parametrize("args, want", [
