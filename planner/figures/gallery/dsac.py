@@ -288,9 +288,16 @@ def dsac_limping(out, fast, log, omega_entry):
     here = "No stable period-2 gait on the computed branches."
     verdict = "not reproduced"
     if two:
-        w = two[len(two) // 2][1]
-        one = min((r for r in rows if r[0] == 1), key=lambda r: abs(r[1] - w))
-        t2 = two[len(two) // 2]
+        # the stable limping point nearest the middle of its window (its ends are the fold and the
+        # border collision), against the symmetric gait shot at the same omega
+        mid = 0.5 * (min(r[1] for r in two) + max(r[1] for r in two))
+        t2 = min(two, key=lambda r: abs(r[1] - mid))
+        w = t2[1]
+        near = min((q for b in d["branches"] if b["period"] == 1 for q in b["points"]), key=lambda q: abs(q["value"] - w))
+        from ...sim.shooting import find_fixed_point
+        m = load_model("dsac")
+        o1 = find_fixed_point(m, "release", m.with_params({"I1": 1e-3, "omega": w}), guesses=[near["section_point"]])
+        one = (1, w, o1.climb_per_leap, o1.efficiency)
         here = (f"At omega = {w:.3f} the stable limping gait climbs {t2[2] * 1e3:.2f} mm per leap (efficiency "
                 f"{t2[3]:.4g}) against {one[2] * 1e3:.2f} mm (efficiency {one[3]:.4g}) for the symmetric gait at "
                 f"omega = {one[1]:.3f}.")

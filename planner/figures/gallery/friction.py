@@ -63,21 +63,30 @@ def _segments(m, rows, omega):
     return sorted(segs, key=lambda s: s["lo"])
 
 
-def _climb_zero(m, omega, seg):
-    """mu_wall where the stable gait of a segment turns from descending to climbing (Brent's method
-    on the shooting fixed point's climb per leap), or None."""
+def _least_stable_climbing(m, omega, segs):
+    """The smallest mu_wall on these branches with a stable gait that climbs, and what bounds it:
+    the Neimark-Sacker point below which the gait is unstable, the zero of the climb per leap
+    (Brent's method on the shooting fixed point), or the branch's end. (None, "") if none."""
     from scipy.optimize import brentq
     from ...sim.shooting import find_fixed_point
-    pts = seg["points"]
-    for a, b in zip(pts, pts[1:]):
-        if a["climb_per_leap"] * b["climb_per_leap"] < 0:
-            guess = [np.array(a["section_point"])]
+    for sg in segs:
+        pts = sg["points"]
+        k = next((i for i, q in enumerate(pts) if q["stable"] and q["climb_per_leap"] > 0), None)
+        if k is None:
+            continue
+        if k == 0:
+            return sg["lo"], "the end of its branch"
+        prev = pts[k - 1]
+        if prev["stable"]:
+            guess = [np.array(prev["section_point"])]
 
             def climb(mu):
                 p = m.with_params({"I1": 1e-3, "omega": omega, "mu_wall": mu})
                 return find_fixed_point(m, SECTION, p, guesses=guess).climb_per_leap
-            return brentq(climb, a["value"], b["value"], xtol=1e-7)
-    return None
+            return brentq(climb, prev["value"], pts[k]["value"], xtol=1e-7), "below it the stable gait descends"
+        ns = [b.value for b in sg["bifs"] if b.type == "neimark_sacker" and prev["value"] <= b.value <= pts[k]["value"]]
+        return (ns[0], "the Neimark-Sacker point; below it the gait is unstable") if ns else (pts[k]["value"], "")
+    return None, ""
 
 
 def _figure(path, segs_by_omega, rows):
@@ -92,9 +101,9 @@ def _figure(path, segs_by_omega, rows):
             mm = np.array([q["max_abs_multiplier"] for q in s["points"]])
             st = np.array([q["stable"] for q in s["points"]])
             lab = f"omega = {omega:g} rad/s" if k == 0 else None
-            for ax, y in ((a1, c), (a2, mm)):
-                ax.plot(v, np.where(st, y, np.nan), "-", color=col, lw=1.6, label=lab if ax is a1 else None)
-                ax.plot(v, np.where(~st, y, np.nan), "--", color=col, lw=1.0)
+            for ax, y in ((a1, c), (a2, mm)):       # dashed through every point, solid where stable
+                ax.plot(v, y, "--", color=col, lw=1.0)
+                ax.plot(v, np.where(st, y, np.nan), "-", color=col, lw=1.6, label=lab)
             for b in s["bifs"]:
                 mk = "*" if b.type == "neimark_sacker" else "|"
                 for ax, y in ((a1, c), (a2, mm)):          # on the branch, between its computed points
@@ -105,11 +114,11 @@ def _figure(path, segs_by_omega, rows):
         a2.plot([r["mu_wall"] for r in tab], [r["orbit"].max_abs_multiplier for r in tab], "o", color=col, mfc="none")
     a1.axhline(0.0, color="0.5", lw=0.7)
     a2.axhline(1.0, color="0.5", lw=0.7)
-    a1.plot([], [], "*", color="k", mfc="gold", ms=10, label="Neimark-Sacker")
-    a1.plot([], [], "|", color="k", ms=8, label="border collision (modes change)")
-    a1.plot([], [], "o", color="0.3", mfc="none", label="forward iteration + shooting")
-    a1.plot([], [], "--", color="0.3", lw=1.0, label="unstable")
-    a1.legend(fontsize=7, loc="best")
+    a2.plot([], [], "*", color="k", mfc="gold", ms=10, label="Neimark-Sacker")
+    a2.plot([], [], "|", color="k", ms=8, label="border collision (modes change)")
+    a2.plot([], [], "o", color="0.3", mfc="none", label="forward iteration + shooting")
+    a2.plot([], [], "--", color="0.3", lw=1.0, label="unstable")
+    a2.legend(fontsize=7, loc="upper right")
     a1.set_ylabel("climb per leap [mm]")
     a2.set_ylabel("max |multiplier|")
     from matplotlib.ticker import NullFormatter, ScalarFormatter
@@ -119,14 +128,19 @@ def _figure(path, segs_by_omega, rows):
     a2.xaxis.set_minor_formatter(NullFormatter())
     a2.set_xlabel("friction coefficient mu_wall at the tip")
     a1.set_title("DSAC, I1 = 1e-3, Coulomb tip: period-1 gaits against mu_wall", fontsize=9)
-    fig.tight_layout()
     fig.savefig(path, dpi=150)
     plt.close(fig)
 
 
-def _row_text(r):
+def _row_text(r, segs):
     if r["orbit"] is None:
-        return f"| {r['omega']:g} | {r['mu_wall']:g} | no gait from this start: {r['reason']} | | |"
+        on = [sg for sg in segs if sg["lo"] <= r["mu_wall"] <= sg["hi"]]
+        also = ""
+        if on:
+            q = min(on[0]["points"], key=lambda q: abs(q["value"] - r["mu_wall"]))
+            also = (f" (the continuation finds a{' stable' if q['stable'] else 'n unstable'} gait there: "
+                    f"{' -> '.join(on[0]['modes'])})")
+        return f"| {r['omega']:g} | {r['mu_wall']:g} | no gait from this start: {r['reason']}{also} | | |"
     o = r["orbit"]
     return (f"| {r['omega']:g} | {r['mu_wall']:g} | {o.max_abs_multiplier:.4f} ({'stable' if o.stable else 'unstable'}) "
             f"| {o.climb_per_leap * 1e3:+.3f} | {' -> '.join(r['modes'])} |")
@@ -139,42 +153,41 @@ def dsac_friction(out, fast, log):
     segs = {w: _segments(m, rows, w) for w in OMEGAS}
     path = out / "dsac_friction_mu.png"
     _figure(path, segs, rows)
-    ten = segs[10.0]
-    ns = [b for s in ten for b in s["bifs"] if b.type == "neimark_sacker"]
-    zero = next((z for z in (_climb_zero(m, 10.0, s) for s in ten) if z is not None), None)
+    ns = {w: [b for sg in segs[w] for b in sg["bifs"] if b.type == "neimark_sacker"] for w in OMEGAS}
+    least = {w: _least_stable_climbing(m, w, segs[w]) for w in OMEGAS}
     parts = []
     for w in OMEGAS:
         parts.append(f"omega = {w:g}: " + "; ".join(
-            f"mu_wall in [{s['lo']:.4f}, {s['hi']:.4f}] ({' -> '.join(s['modes'])}, max |multiplier| "
-            f"{min(q['max_abs_multiplier'] for q in s['points']):.4f} to "
-            f"{max(q['max_abs_multiplier'] for q in s['points']):.4f})" for s in segs[w]))
+            f"mu_wall in [{sg['lo']:.4f}, {sg['hi']:.4f}] ({' -> '.join(sg['modes'])}, max |multiplier| "
+            f"{min(q['max_abs_multiplier'] for q in sg['points']):.4f} to "
+            f"{max(q['max_abs_multiplier'] for q in sg['points']):.4f})" for sg in segs[w]))
     here = ("Forward iteration (300 leaps) from one start near the no-slip gait, its fixed point on "
             "release_sliding by shooting (exact monodromy), the stance's contact modes (slip- is the tip "
             "sliding down the wall, slip+ up):\n\n"
             "| omega (rad/s) | mu_wall | max abs multiplier | climb per leap (mm) | stance modes |\n|---|---|---|---|---|\n"
-            + "\n".join(_row_text(r) for r in rows) + "\n\n"
+            + "\n".join(_row_text(r, segs[r["omega"]]) for r in rows) + "\n\n"
             "Continuation in mu_wall from every gait of the table, over [0.2, 10]; a branch ends where the "
             "sequence of contact modes changes (a border collision; the next branch starts there) or where "
-            "the corrector is lost (near mu_wall = 4 the slip at release approaches Painleve's paradox). "
-            + ". ".join(parts) + ". ")
-    if ns:
-        here += (f"At omega = 10 the gait loses stability at mu_wall = {ns[0].value:.4f} in a Neimark-Sacker "
-                 f"bifurcation ({ns[0].detail}); below it the orbit is unstable. ")
-    ns15 = [b for s in segs[15.0] for b in s["bifs"] if b.type == "neimark_sacker"]
-    if ns15:
-        here += f"At omega = 15 the same happens at mu_wall = {ns15[0].value:.4f} ({ns15[0].detail}). "
-    if zero is not None:
-        here += (f"The stable gait descends below mu_wall = {zero:.4f} and climbs above it: the smallest "
-                 f"friction coefficient of a stable climbing gait at omega = 10 is {zero:.4f}.")
+            "the corrector is lost. " + ". ".join(parts) + ". ")
+    for w in OMEGAS:
+        if ns[w]:
+            here += (f"At omega = {w:g} the gait loses stability at mu_wall = {ns[w][0].value:.4f} in a Neimark-Sacker "
+                     f"bifurcation ({ns[w][0].detail}); below it the orbit is unstable. ")
+    for w in OMEGAS:
+        lo, why = least[w]
+        if lo is not None:
+            here += f"The smallest mu_wall of a stable climbing gait on these branches at omega = {w:g}: {lo:.4f} ({why}). "
+    lo10, why10 = least[10.0]
     verdict = ("beyond the thesis (its no-slip pin needs unbounded friction at release): "
-               + (f"stable climbing at omega = 10 needs mu_wall >= {zero:.3f}" if zero is not None else
+               + (f"stable climbing at omega = 10 needs mu_wall >= {lo10:.3f}" if lo10 is not None else
                   "no stable climbing gait at omega = 10")
-               + (f"; the gait ends below in a Neimark-Sacker bifurcation at {ns[0].value:.4f}" if ns else ""))
+               + (f"; the gait ends below in a Neimark-Sacker bifurcation at {ns[10.0][0].value:.4f}"
+                  if ns[10.0] else ""))
     return {"id": "dsac-friction", "title": "DSAC with a Coulomb tip: gaits against mu_wall (Sec 7.1.1, issue 16)",
             "figure": path.name,
             "thesis": "The stance is a no-slip pin that releases when the normal force reaches zero (Sec 3.2); "
                       "Sec 7.1.1 names stick-slip transitions and a more general impact model as future work.",
             "here": here, "verdict": verdict,
             "data": {"rows": [{k: v for k, v in r.items() if k != "orbit"} for r in rows],
-                     "neimark_sacker": ns[0].value if ns else None,
-                     "neimark_sacker_15": ns15[0].value if ns15 else None, "climb_zero": zero}}
+                     "neimark_sacker": {w: [b.value for b in ns[w]] for w in OMEGAS},
+                     "least_stable_climbing": {w: least[w][0] for w in OMEGAS}}}
