@@ -281,6 +281,7 @@ def dsac_limping(out, fast, log, omega_entry):
     a2.set_ylabel("efficiency (Eq 3.22)")
     a2.set_xlabel("omega [rad/s]")
     a1.set_title("DSAC, I1 = 1e-3: limping (period 2) against the symmetric gait")
+    _limping_inset(a1, d)
     path = out / "dsac_limping.png"
     fig.savefig(path)
     plt.close(fig)
@@ -288,25 +289,63 @@ def dsac_limping(out, fast, log, omega_entry):
     here = "No stable period-2 gait on the computed branches."
     verdict = "not reproduced"
     if two:
-        # the stable limping point nearest the middle of its window (its ends are the fold and the
-        # border collision), against the symmetric gait shot at the same omega
-        mid = 0.5 * (min(r[1] for r in two) + max(r[1] for r in two))
-        t2 = min(two, key=lambda r: abs(r[1] - mid))
-        w = t2[1]
-        near = min((q for b in d["branches"] if b["period"] == 1 for q in b["points"]), key=lambda q: abs(q["value"] - w))
+        # both gaits shot at the middle of the limping window (its ends are the fold and the border
+        # collision), from the branches' nearest points
         from ...sim.shooting import find_fixed_point
         m = load_model("dsac")
-        o1 = find_fixed_point(m, "release", m.with_params({"I1": 1e-3, "omega": w}), guesses=[near["section_point"]])
+        w = 0.5 * sum(_limping_window(d))
+        p = m.with_params({"I1": 1e-3, "omega": w})
+
+        def nearest(period):
+            return min((q for b in d["branches"] if b["period"] == period for q in b["points"]
+                        if q["stable"]), key=lambda q: abs(q["value"] - w))["section_point"]
+        o2 = find_fixed_point(m, "release", p, period=2, guesses=[nearest(2)])
+        o1 = find_fixed_point(m, "release", p, guesses=[nearest(1)])
+        t2 = (2, w, o2.climb_per_leap, o2.efficiency)
         one = (1, w, o1.climb_per_leap, o1.efficiency)
-        here = (f"At omega = {w:.3f} the stable limping gait climbs {t2[2] * 1e3:.2f} mm per leap (efficiency "
+        here = (f"At omega = {w:.4f} the {'stable' if o2.stable else 'unstable'} limping gait (max |multiplier| "
+                f"{o2.max_abs_multiplier:.4f}) climbs {t2[2] * 1e3:.2f} mm per leap (efficiency "
                 f"{t2[3]:.4g}) against {one[2] * 1e3:.2f} mm (efficiency {one[3]:.4g}) for the symmetric gait at "
-                f"omega = {one[1]:.3f}.")
+                f"the same omega (max |multiplier| {o1.max_abs_multiplier:.4f}).")
         verdict = ("reproduced: limping climbs faster" + (" and more efficiently" if t2[3] > one[3] else
                                                           ", though less efficiently"))
+        verdict += (f"; its max |multiplier| is {'smaller' if o2.max_abs_multiplier < o1.max_abs_multiplier else 'larger'}"
+                    f" ({o2.max_abs_multiplier:.3f} against {o1.max_abs_multiplier:.3f})")
     return {"id": "dsac-limping", "title": "DSAC: is limping better? (Sec 3.3, Fig 3.19-3.20)", "figure": path.name,
             "thesis": "The asymmetric period-2 and period-4 gaits have smaller multipliers, higher efficiency and "
                       "higher climbing rates than the symmetric gait.",
             "here": here, "verdict": verdict, "data": {}}
+
+
+def _limping_inset(ax, d):
+    """A zoom on the period-2 branch between its fold and its border collision (a window of
+    0.04 rad/s that the main axes cannot show)."""
+    lo, hi = _limping_window(d)
+    if lo is None:
+        return
+    pad = 0.5 * (hi - lo)
+    ins = ax.inset_axes([0.5, 0.07, 0.46, 0.42])
+    for b in (b for b in d["branches"] if b["period"] == 2):
+        pts = [q for q in b["points"] if q.get("climb_per_leap") is not None and lo - pad <= q["value"] <= hi + pad]
+        v = np.array([q["value"] for q in pts])
+        c = np.array([q["climb_per_leap"] for q in pts]) * 1e3
+        st = np.array([q["stable"] for q in pts])
+        ins.plot(v, c, "--", color="C3", lw=0.8)
+        ins.plot(v, np.where(st, c, np.nan), "-", color="C3", lw=1.6)
+    ins.set_xlim(lo - pad, hi + pad)
+    ins.tick_params(labelsize=6)
+    ins.set_title(f"period 2: stable for omega in [{lo:.4f}, {hi:.4f}]", fontsize=6)
+    ins.set_ylabel("climb [mm]", fontsize=6)
+
+
+def _limping_window(d):
+    """The omega window of the stable period-2 gait: its fold and its border collision where the
+    continuation found both, else the span of its stable points; (None, None) if none."""
+    bif = {b["type"]: b["value"] for b in d["bifurcations"] if b["period"] == 2}
+    if "fold" in bif and "border_collision" in bif:
+        return bif["fold"], bif["border_collision"]
+    stable = [q["value"] for b in d["branches"] if b["period"] == 2 for q in b["points"] if q["stable"]]
+    return (min(stable), max(stable)) if stable else (None, None)
 
 
 def _prototype_search(m, p, n, strict, leaps=500, discard=400):
