@@ -93,3 +93,27 @@ def test_reproduce_entries_with_figures(tmp_path, full):
         if e["figure"]:
             assert (tmp_path / "gallery" / e["figure"]).stat().st_size > 10000
     assert np.all([e["verdict"] for e in d["entries"]])
+
+
+def test_friction_entry_smallest_climbing_coefficient():
+    # the gallery's friction entry (omega = 10, I1 = 1e-3): the branch through the mu = 0.8 gait,
+    # its Neimark-Sacker point and the smallest mu_wall of a stable climbing gait, each checked by
+    # shooting on either side (a second method: Newton on the fixed point, no continuation)
+    from climb.planner.figures.gallery.friction import SECTION, _least_stable_climbing, _segments, friction_table
+    from climb.planner.sim.shooting import find_fixed_point
+    m = model("dsac")
+    rows = friction_table(m, omegas=(10.0,), mus=(0.8,))
+    assert rows[0]["modes"] == ["slip-", "slip+", "release"]
+    segs = _segments(m, rows, 10.0)
+    assert len(segs) == 1 and segs[0]["lo"] < 0.66 < 0.8 < segs[0]["hi"]
+    ns = [b.value for b in segs[0]["bifs"] if b.type == "neimark_sacker"]
+    least, _why = _least_stable_climbing(m, 10.0, segs)
+    assert len(ns) == 1 and ns[0] < least < 0.8
+    guess = [rows[0]["orbit"].points[0]]
+
+    def orbit(mu):
+        return find_fixed_point(m, SECTION, m.with_params({"I1": 1e-3, "omega": 10.0, "mu_wall": mu}), guesses=guess)
+    below, above = orbit(ns[0] - 3e-4), orbit(ns[0] + 3e-4)
+    assert below.max_abs_multiplier > 1 > above.max_abs_multiplier
+    lo, hi = orbit(least - 1e-4), orbit(least + 1e-4)
+    assert lo.stable and hi.stable and lo.climb_per_leap < 0 < hi.climb_per_leap
