@@ -107,8 +107,8 @@ def test_friction_entry_smallest_climbing_coefficient():
     segs = _segments(m, rows, 10.0)
     assert len(segs) == 1 and segs[0]["lo"] < 0.66 < 0.8 < segs[0]["hi"]
     ns = [b.value for b in segs[0]["bifs"] if b.type == "neimark_sacker"]
-    least, _why = _least_stable_climbing(m, 10.0, segs)
-    assert len(ns) == 1 and ns[0] < least < 0.8
+    least, _why, climb_there = _least_stable_climbing(m, 10.0, segs)
+    assert len(ns) == 1 and ns[0] < least < 0.8 and abs(climb_there) < 1e-9
     guess = [rows[0]["orbit"].points[0]]
 
     def orbit(mu):

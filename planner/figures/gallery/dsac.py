@@ -181,7 +181,8 @@ def dsac_sweep(out, fast, log):
     # with the compiled engine the full-size sweep takes seconds: --fast trims it only without one
     from ...sim.batch import compiled_engine
     small = fast and compiled_engine(m) is None
-    values = np.arange(20.0, 28.01, 1.0 if small else 0.25)
+    # and the middle of the limping window, narrower than the grid's step
+    values = np.union1d(np.arange(20.0, 28.01, 1.0 if small else 0.25), [OMEGA_LIMP])
     ics = np.vstack([[0.434, -4.41, 3.5008], LIMP_GUESS, initial_conditions(m, sec, p, 2 if small else 12)])
     # near the doubling (omega -> 26) the period-1 gait contracts slowly (exponent -0.03 per
     # leap): a long transient, or the period test (1e-6) reads its alternating approach as period 2

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from ...sim.model import ModelError, load_model
-from .common import _continue
 
 MUS = (0.3, 0.5, 0.8, 1.0, 1.5, 3.0, 10.0)
 OMEGAS = (10.0, 15.0)
 MU_RANGE = (0.2, 10.0)
+DS_MAX = 0.1                         # about twice the default's points: the curves are drawn through them
 SECTION = "release_sliding"          # a release may slide: the tip's velocity along the wall is a coordinate
 
 
@@ -48,6 +48,9 @@ def _segments(m, rows, omega):
     """The period-1 branches in mu_wall through every gait of the table at this omega, each
     continued over MU_RANGE until it ends (a border collision where the contact-mode sequence
     changes, or a fold/loss); a seed on a branch already found adds nothing."""
+    from ...analysis.continuation import branches_to_dict, continue_branch
+    from ...analysis.problems import model_problem
+    from ...sim.shooting import find_fixed_point
     segs = []
     for row in rows:
         o = row["orbit"]
@@ -56,17 +59,25 @@ def _segments(m, rows, omega):
         if any(s["lo"] - 1e-9 <= row["mu_wall"] <= s["hi"] + 1e-9 for s in segs):
             continue
         p = m.with_params({"I1": 1e-3, "omega": omega, "mu_wall": row["mu_wall"]})
-        _pb, _b, bifs, d = _continue(m, SECTION, p, "mu_wall", *MU_RANGE, [o.points[0]], switch=False)
+        pb, z0, lam0 = model_problem(m, SECTION, p, "mu_wall", guesses=[o.points[0]])
+        branches, bifs = continue_branch(pb, z0, lam0, *MU_RANGE, switch=False, ds_max=DS_MAX)
+        d = branches_to_dict(m.name, "mu_wall", branches, bifs, state_names=pb.section.state_names)
         pts = sorted((q for b in d["branches"] for q in b["points"]), key=lambda q: q["value"])
-        segs.append({"lo": pts[0]["value"], "hi": pts[-1]["value"], "points": pts, "bifs": bifs,
+        # each bifurcation drawn where the shooting fixed point puts it (the branch's points are sparse)
+        at = []
+        for b in bifs:
+            ob = find_fixed_point(m, SECTION, m.with_params({"I1": 1e-3, "omega": omega, "mu_wall": b.value}),
+                                  guesses=[min(pts, key=lambda q: abs(q["value"] - b.value))["section_point"]])
+            at.append((b.value, ob.climb_per_leap * 1e3, ob.max_abs_multiplier))
+        segs.append({"lo": pts[0]["value"], "hi": pts[-1]["value"], "points": pts, "bifs": bifs, "at": at,
                      "modes": row["modes"], "ends": [b["end"] for b in d["branches"]]})
     return sorted(segs, key=lambda s: s["lo"])
 
 
 def _least_stable_climbing(m, omega, segs):
-    """The smallest mu_wall on these branches with a stable gait that climbs, and what bounds it:
-    the Neimark-Sacker point below which the gait is unstable, the zero of the climb per leap
-    (Brent's method on the shooting fixed point), or the branch's end. (None, "") if none."""
+    """The smallest mu_wall on these branches with a stable gait that climbs, what bounds it (the
+    Neimark-Sacker point below which the gait is unstable, the zero of the climb per leap by Brent's
+    method on the shooting fixed point, or the branch's end) and the climb there; (None, "", None)."""
     from scipy.optimize import brentq
     from ...sim.shooting import find_fixed_point
     for sg in segs:
@@ -74,22 +85,24 @@ def _least_stable_climbing(m, omega, segs):
         k = next((i for i, q in enumerate(pts) if q["stable"] and q["climb_per_leap"] > 0), None)
         if k is None:
             continue
-        if k == 0:
-            return sg["lo"], "the end of its branch"
-        prev = pts[k - 1]
+        prev = pts[k - 1] if k else None
+        guess = [np.array((prev or pts[k])["section_point"])]
+
+        def climb(mu):
+            p = m.with_params({"I1": 1e-3, "omega": omega, "mu_wall": mu})
+            return find_fixed_point(m, SECTION, p, guesses=guess).climb_per_leap
+        if prev is None:
+            return sg["lo"], "the end of its branch", climb(sg["lo"])
         if prev["stable"]:
-            guess = [np.array(prev["section_point"])]
-
-            def climb(mu):
-                p = m.with_params({"I1": 1e-3, "omega": omega, "mu_wall": mu})
-                return find_fixed_point(m, SECTION, p, guesses=guess).climb_per_leap
-            return brentq(climb, prev["value"], pts[k]["value"], xtol=1e-7), "below it the stable gait descends"
+            z = brentq(climb, prev["value"], pts[k]["value"], xtol=1e-7)
+            return z, "below it the stable gait descends", climb(z)
         ns = [b.value for b in sg["bifs"] if b.type == "neimark_sacker" and prev["value"] <= b.value <= pts[k]["value"]]
-        return (ns[0], "the Neimark-Sacker point; below it the gait is unstable") if ns else (pts[k]["value"], "")
-    return None, ""
+        v = ns[0] if ns else pts[k]["value"]
+        return v, "the Neimark-Sacker point; below it the gait is unstable" if ns else "", climb(v)
+    return None, "", None
 
 
-def _figure(path, segs_by_omega, rows):
+def _figure(path, segs_by_omega, rows, least):
     import matplotlib.pyplot as plt
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.0, 5.6), sharex=True)
     colors = {10.0: "C0", 15.0: "C3"}
@@ -104,11 +117,14 @@ def _figure(path, segs_by_omega, rows):
             for ax, y in ((a1, c), (a2, mm)):       # dashed through every point, solid where stable
                 ax.plot(v, y, "--", color=col, lw=1.0)
                 ax.plot(v, np.where(st, y, np.nan), "-", color=col, lw=1.6, label=lab)
-            for b in s["bifs"]:
+            for b, (bv, bc, bm) in zip(s["bifs"], s["at"]):
                 mk = "*" if b.type == "neimark_sacker" else "|"
-                for ax, y in ((a1, c), (a2, mm)):          # on the branch, between its computed points
-                    ax.plot([b.value], [np.interp(b.value, v, y)], mk, color="k", ms=10 if mk == "*" else 8,
+                for ax, y in ((a1, bc), (a2, bm)):
+                    ax.plot([bv], [y], mk, color="k", ms=10 if mk == "*" else 8,
                             mfc="gold" if mk == "*" else None, zorder=5)
+        lo, _why, climb_lo = least.get(omega, (None, "", None))
+        if lo is not None:
+            a1.plot([lo], [climb_lo * 1e3], "D", color=col, ms=7, mfc="white", zorder=4)
         tab = [r for r in rows if r["omega"] == omega and r["orbit"] is not None]
         a1.plot([r["mu_wall"] for r in tab], [r["orbit"].climb_per_leap * 1e3 for r in tab], "o", color=col, mfc="none")
         a2.plot([r["mu_wall"] for r in tab], [r["orbit"].max_abs_multiplier for r in tab], "o", color=col, mfc="none")
@@ -117,6 +133,7 @@ def _figure(path, segs_by_omega, rows):
     a2.plot([], [], "*", color="k", mfc="gold", ms=10, label="Neimark-Sacker")
     a2.plot([], [], "|", color="k", ms=8, label="border collision (modes change)")
     a2.plot([], [], "o", color="0.3", mfc="none", label="forward iteration + shooting")
+    a2.plot([], [], "D", color="0.3", mfc="white", ms=6, label="smallest mu_wall of a stable climbing gait")
     a2.plot([], [], "--", color="0.3", lw=1.0, label="unstable")
     a2.legend(fontsize=7, loc="upper right")
     a1.set_ylabel("climb per leap [mm]")
@@ -128,8 +145,18 @@ def _figure(path, segs_by_omega, rows):
     a2.xaxis.set_minor_formatter(NullFormatter())
     a2.set_xlabel("friction coefficient mu_wall at the tip")
     a1.set_title("DSAC, I1 = 1e-3, Coulomb tip: period-1 gaits against mu_wall", fontsize=9)
+    fig.tight_layout()
     fig.savefig(path, dpi=150)
     plt.close(fig)
+
+
+def _end(seg, side, segs):
+    """A branch's end: to 4 decimals where it is a located bifurcation (of this branch or of the
+    next, which begins there), else (the corrector was lost: the number moves with the step) to 2."""
+    v = seg[side]
+    if any(abs(b.value - v) < 1e-6 for sg in segs for b in sg["bifs"]):
+        return f"{v:.4f}"
+    return f"about {v:.2f} (lost)"
 
 
 def _row_text(r, segs):
@@ -152,13 +179,13 @@ def dsac_friction(out, fast, log):
     rows = friction_table(m)
     segs = {w: _segments(m, rows, w) for w in OMEGAS}
     path = out / "dsac_friction_mu.png"
-    _figure(path, segs, rows)
     ns = {w: [b for sg in segs[w] for b in sg["bifs"] if b.type == "neimark_sacker"] for w in OMEGAS}
     least = {w: _least_stable_climbing(m, w, segs[w]) for w in OMEGAS}
+    _figure(path, segs, rows, least)
     parts = []
     for w in OMEGAS:
         parts.append(f"omega = {w:g}: " + "; ".join(
-            f"mu_wall in [{sg['lo']:.4f}, {sg['hi']:.4f}] ({' -> '.join(sg['modes'])}, max |multiplier| "
+            f"mu_wall in [{_end(sg, 'lo', segs[w])}, {_end(sg, 'hi', segs[w])}] ({' -> '.join(sg['modes'])}, max |multiplier| "
             f"{min(q['max_abs_multiplier'] for q in sg['points']):.4f} to "
             f"{max(q['max_abs_multiplier'] for q in sg['points']):.4f})" for sg in segs[w]))
     here = ("Forward iteration (300 leaps) from one start near the no-slip gait, its fixed point on "
@@ -174,10 +201,10 @@ def dsac_friction(out, fast, log):
             here += (f"At omega = {w:g} the gait loses stability at mu_wall = {ns[w][0].value:.4f} in a Neimark-Sacker "
                      f"bifurcation ({ns[w][0].detail}); below it the orbit is unstable. ")
     for w in OMEGAS:
-        lo, why = least[w]
+        lo, why, _c = least[w]
         if lo is not None:
             here += f"The smallest mu_wall of a stable climbing gait on these branches at omega = {w:g}: {lo:.4f} ({why}). "
-    lo10, why10 = least[10.0]
+    lo10 = least[10.0][0]
     verdict = ("beyond the thesis (its no-slip pin needs unbounded friction at release): "
                + (f"stable climbing at omega = 10 needs mu_wall >= {lo10:.3f}" if lo10 is not None else
                   "no stable climbing gait at omega = 10")
