@@ -66,9 +66,13 @@ def _segments(m, rows, omega):
         # each bifurcation drawn where the shooting fixed point puts it (the branch's points are sparse)
         at = []
         for b in bifs:
-            ob = find_fixed_point(m, SECTION, m.with_params({"I1": 1e-3, "omega": omega, "mu_wall": b.value}),
-                                  guesses=[min(pts, key=lambda q: abs(q["value"] - b.value))["section_point"]])
-            at.append((b.value, ob.climb_per_leap * 1e3, ob.max_abs_multiplier))
+            near = min(pts, key=lambda q: abs(q["value"] - b.value))
+            try:
+                ob = find_fixed_point(m, SECTION, m.with_params({"I1": 1e-3, "omega": omega, "mu_wall": b.value}),
+                                      guesses=[near["section_point"]])
+                at.append((b.value, ob.climb_per_leap * 1e3, ob.max_abs_multiplier))
+            except ModelError:                 # at a border the orbit may not converge: its nearest point
+                at.append((b.value, near["climb_per_leap"] * 1e3, near["max_abs_multiplier"]))
         segs.append({"lo": pts[0]["value"], "hi": pts[-1]["value"], "points": pts, "bifs": bifs, "at": at,
                      "modes": row["modes"], "ends": [b["end"] for b in d["branches"]]})
     return sorted(segs, key=lambda s: s["lo"])
