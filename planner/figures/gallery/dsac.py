@@ -8,7 +8,10 @@ from .common import _continue, _fmt_bifs
 DSAC_GUESS = [0.4708, -2.4174, 3.4994]      # a point near the period-1 gait at I1 = 1e-3, omega = 10
 
 
-LIMP_GUESS = [-0.0303, -5.3703, 3.1069]     # near the period-2 gait at I1 = 1e-3, omega = 23.3
+# the stable limping (period-2) gait at I1 = 1e-3 exists between its fold (omega = 23.0327) and its
+# border collision (23.0704: beyond it a release sends the tip into the take-off wall)
+OMEGA_LIMP = 23.05
+LIMP_GUESS = [0.0053, -5.3175, 3.1477]      # near the period-2 gait at I1 = 1e-3, omega = 23.05
 
 
 def dsac_omega(out, fast, log):
@@ -178,7 +181,8 @@ def dsac_sweep(out, fast, log):
     # with the compiled engine the full-size sweep takes seconds: --fast trims it only without one
     from ...sim.batch import compiled_engine
     small = fast and compiled_engine(m) is None
-    values = np.arange(20.0, 28.01, 1.0 if small else 0.25)
+    # and the middle of the limping window, narrower than the grid's step
+    values = np.union1d(np.arange(20.0, 28.01, 1.0 if small else 0.25), [OMEGA_LIMP])
     ics = np.vstack([[0.434, -4.41, 3.5008], LIMP_GUESS, initial_conditions(m, sec, p, 2 if small else 12)])
     # near the doubling (omega -> 26) the period-1 gait contracts slowly (exponent -0.03 per
     # leap): a long transient, or the period test (1e-6) reads its alternating approach as period 2
@@ -217,10 +221,11 @@ def dsac_spectra(out, fast, log):
     cases = []
     p10 = m.with_params({"I1": 1e-3, "omega": 10})
     cases.append(("omega = 10, period 1", p10, find_fixed_point(m, "release", p10, guesses=[DSAC_GUESS])))
-    p23 = m.with_params({"I1": 1e-3, "omega": 23.3})
-    cases.append(("omega = 23.3, period 1", p23, find_fixed_point(m, "release", p23, guesses=[[0.434, -4.41, 3.5008]])))
-    cases.append(("omega = 23.3, period 2 (limping)", p23,
-                  find_fixed_point(m, "release", p23, period=2, guesses=[LIMP_GUESS])))
+    pl = m.with_params({"I1": 1e-3, "omega": OMEGA_LIMP})
+    cases.append((f"omega = {OMEGA_LIMP:g}, period 1", pl,
+                  find_fixed_point(m, "release", pl, guesses=[[0.434, -4.41, 3.5008]])))
+    cases.append((f"omega = {OMEGA_LIMP:g}, period 2 (limping)", pl,
+                  find_fixed_point(m, "release", pl, period=2, guesses=[LIMP_GUESS])))
     fig, axes = plt.subplots(len(cases), 1, figsize=(5.6, 6.0), sharex=True)
     ratios = []
     for ax, (label, p, o) in zip(axes, cases):
@@ -235,14 +240,18 @@ def dsac_spectra(out, fast, log):
     fig.savefig(path)
     plt.close(fig)
     here = ("Welch spectra (Hamming window) of theta over 64 leaps; power at half the leap frequency relative to "
-            "the fundamental: " + ", ".join(f"{lab}: {r:.1e}" for (lab, _p, _o), r in zip(cases, ratios)) + ".")
+            "the fundamental: " + ", ".join(f"{lab}: {r:.1e}" for (lab, _p, _o), r in zip(cases, ratios)) + ". "
+            + "; ".join(f"{lab}: {'stable' if o.stable else 'unstable'}, max |multiplier| {o.max_abs_multiplier:.4f}"
+                        for lab, _p, o in cases) + ".")
+    limp = cases[-1][2]
     return {"id": "dsac-spectra", "title": "DSAC: power spectra of period-1 and period-2 gaits (Fig 3.12)",
             "figure": path.name,
             "thesis": "Period 1 at omega = 10 (fundamental and harmonics); at omega = 15 a component at half the "
                       "fundamental appears (period 2).",
             "here": here,
-            "verdict": "the instrument is reproduced (a subharmonic marks the period-2 gait); the period-2 gait "
-                       "exists at omega = 23.3, not 15",
+            "verdict": "the instrument is reproduced (a subharmonic marks the period-2 gait); the "
+                       f"{'stable' if limp.stable else 'unstable'} period-2 gait exists at omega = {OMEGA_LIMP:g} "
+                       "(between its fold and its border collision), not 15",
             "data": {"ratios": ratios}}
 
 
@@ -273,6 +282,7 @@ def dsac_limping(out, fast, log, omega_entry):
     a2.set_ylabel("efficiency (Eq 3.22)")
     a2.set_xlabel("omega [rad/s]")
     a1.set_title("DSAC, I1 = 1e-3: limping (period 2) against the symmetric gait")
+    _limping_inset(a1, d)
     path = out / "dsac_limping.png"
     fig.savefig(path)
     plt.close(fig)
@@ -280,18 +290,63 @@ def dsac_limping(out, fast, log, omega_entry):
     here = "No stable period-2 gait on the computed branches."
     verdict = "not reproduced"
     if two:
-        w = two[len(two) // 2][1]
-        one = min((r for r in rows if r[0] == 1), key=lambda r: abs(r[1] - w))
-        t2 = two[len(two) // 2]
-        here = (f"At omega = {w:.3f} the stable limping gait climbs {t2[2] * 1e3:.2f} mm per leap (efficiency "
+        # both gaits shot at the middle of the limping window (its ends are the fold and the border
+        # collision), from the branches' nearest points
+        from ...sim.shooting import find_fixed_point
+        m = load_model("dsac")
+        w = 0.5 * sum(_limping_window(d))
+        p = m.with_params({"I1": 1e-3, "omega": w})
+
+        def nearest(period):
+            return min((q for b in d["branches"] if b["period"] == period for q in b["points"]
+                        if q["stable"]), key=lambda q: abs(q["value"] - w))["section_point"]
+        o2 = find_fixed_point(m, "release", p, period=2, guesses=[nearest(2)])
+        o1 = find_fixed_point(m, "release", p, guesses=[nearest(1)])
+        t2 = (2, w, o2.climb_per_leap, o2.efficiency)
+        one = (1, w, o1.climb_per_leap, o1.efficiency)
+        here = (f"At omega = {w:.4f} the {'stable' if o2.stable else 'unstable'} limping gait (max |multiplier| "
+                f"{o2.max_abs_multiplier:.4f}) climbs {t2[2] * 1e3:.2f} mm per leap (efficiency "
                 f"{t2[3]:.4g}) against {one[2] * 1e3:.2f} mm (efficiency {one[3]:.4g}) for the symmetric gait at "
-                f"omega = {one[1]:.3f}.")
+                f"the same omega (max |multiplier| {o1.max_abs_multiplier:.4f}).")
         verdict = ("reproduced: limping climbs faster" + (" and more efficiently" if t2[3] > one[3] else
                                                           ", though less efficiently"))
+        verdict += (f"; its max |multiplier| is {'smaller' if o2.max_abs_multiplier < o1.max_abs_multiplier else 'larger'}"
+                    f" ({o2.max_abs_multiplier:.3f} against {o1.max_abs_multiplier:.3f})")
     return {"id": "dsac-limping", "title": "DSAC: is limping better? (Sec 3.3, Fig 3.19-3.20)", "figure": path.name,
             "thesis": "The asymmetric period-2 and period-4 gaits have smaller multipliers, higher efficiency and "
                       "higher climbing rates than the symmetric gait.",
             "here": here, "verdict": verdict, "data": {}}
+
+
+def _limping_inset(ax, d):
+    """A zoom on the period-2 branch between its fold and its border collision (a window of
+    0.04 rad/s that the main axes cannot show)."""
+    lo, hi = _limping_window(d)
+    if lo is None:
+        return
+    pad = 0.5 * (hi - lo)
+    ins = ax.inset_axes([0.5, 0.07, 0.46, 0.42])
+    for b in (b for b in d["branches"] if b["period"] == 2):
+        pts = [q for q in b["points"] if q.get("climb_per_leap") is not None and lo - pad <= q["value"] <= hi + pad]
+        v = np.array([q["value"] for q in pts])
+        c = np.array([q["climb_per_leap"] for q in pts]) * 1e3
+        st = np.array([q["stable"] for q in pts])
+        ins.plot(v, c, "--", color="C3", lw=0.8)
+        ins.plot(v, np.where(st, c, np.nan), "-", color="C3", lw=1.6)
+    ins.set_xlim(lo - pad, hi + pad)
+    ins.tick_params(labelsize=6)
+    ins.set_title(f"period 2: stable for omega in [{lo:.4f}, {hi:.4f}]", fontsize=6)
+    ins.set_ylabel("climb [mm]", fontsize=6)
+
+
+def _limping_window(d):
+    """The omega window of the stable period-2 gait: its fold and its border collision where the
+    continuation found both, else the span of its stable points; (None, None) if none."""
+    bif = {b["type"]: b["value"] for b in d["bifurcations"] if b["period"] == 2}
+    if "fold" in bif and "border_collision" in bif:
+        return bif["fold"], bif["border_collision"]
+    stable = [q["value"] for b in d["branches"] if b["period"] == 2 for q in b["points"] if q["stable"]]
+    return (min(stable), max(stable)) if stable else (None, None)
 
 
 def _prototype_search(m, p, n, strict, leaps=500, discard=400):
