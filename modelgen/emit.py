@@ -134,7 +134,7 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
                                    # the coordinates it sets (not in its state): a crossing must have them
                                    "fixed": sorted(sec.fixed)}
     fric = sorted({s.name for c in spec.contacts.values() if c.friction is not None
-                   for s in sp.sympify(c.friction).free_symbols})
+                   for s in sp.sympify(c.friction, strict=True).free_symbols})
     if fric:
         # parameters of the friction coefficients: where one is finite, sections that fix the sliding
         # velocity at a release give way to their sliding sibling (same guard, more state)

@@ -381,12 +381,12 @@ def impact_frame(spec: Spec, rs, src: PhaseModel):
     phase's frame: the contact's own when the reset has no flip, else their images under the
     flip's linear part R (the flip must move the contact point by a constant orthogonal map)."""
     cm = spec.contacts[rs.contact]
-    n = sp.Matrix([sp.sympify(v) for v in cm.normal])
+    n = sp.Matrix([sp.sympify(v, strict=True) for v in cm.normal])
     t = sp.Matrix([-n[1], n[0]])
     if not rs.flip:
         return n, t
     base = {S(k): v for k, v in src.base.items()}
-    P = sp.Matrix([sp.sympify(e).xreplace(base) for e in cm.point])
+    P = sp.Matrix([sp.sympify(e, strict=True).xreplace(base) for e in cm.point])
     fl = spec.flips[rs.flip]
     Pf = P.xreplace({S(k): v for k, v in fl.coordinates.items()})
     A, Af = P.jacobian(src.q), Pf.jacobian(src.q)

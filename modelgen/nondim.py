@@ -130,7 +130,7 @@ def phase_equations(spec: Spec, ph: PhaseModel, nd: Nondim) -> NondimPhase:
                 lambda e: to_groups(dimless(e), nd, spec, f"contact Jacobian {cm.name}"))
             b_hat = (cm.bias.xreplace(presc) * sc["time"] ** 2 / sc["length"]).applyfunc(
                 lambda e: to_groups(dimless(e), nd, spec, f"contact bias {cm.name}"))
-            normal = tuple(v if isinstance(v, float) else to_groups(dimless(sp.sympify(v)), nd, spec,
+            normal = tuple(v if isinstance(v, float) else to_groups(dimless(sp.sympify(v, strict=True)), nd, spec,
                                                                   f"contact normal {cm.name}") for v in cm.normal)
             mu = to_groups(dimless(cm.friction), nd, spec, f"friction of {cm.name}") if cm.sliding else None
             contacts.append((cm.kind, A_hat, b_hat, normal, cm.sliding, mu))

@@ -174,7 +174,8 @@ def test_run_time_solves_give_the_numbers_of_the_closed_forms(tmp_path, monkeypa
     assert "solve $A x = b$ at run time" in eq                               # impacts, coordinate changes
     assert (r"\right)^{-1}" in eq) == (name != "dsac")                       # the massless legs
     rng = np.random.default_rng(11)
-    p = closed.params
+    p = np.array(closed.params, dtype=float)
+    p[np.isinf(p)] = 0.8        # the slip modes need a finite friction coefficient
     compared = 0
     groups = np.array(closed.f("params_to_groups")(p)).ravel()
     for fname, f in sorted(closed.functions.items()):

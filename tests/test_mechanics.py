@@ -365,6 +365,7 @@ def test_dtar_rotation_is_eq_4_5(dtar):
 def test_guard_jacobians_match_finite_differences(name):
     m = model(name)
     p = m.default_params()
+    p[np.isinf(p)] = 0.8        # the slip modes' guards need a finite friction coefficient
     r = rng(15)
     for g, gd in m.desc["guards"].items():
         x = random_state(m, gd["phase"], r)

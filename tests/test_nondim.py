@@ -152,7 +152,10 @@ def test_buckingham_count(name):
     assert len(m.group_names) == count
     assert m.desc["buckingham"] == {"parameters": n, "rank": n - count, "groups": count}
     if name == "dsac":
-        assert (n, count) == (11, 8)  # "reduces the number of parameters ... from eleven to eight"
+        # "reduces the number of parameters ... from eleven to eight"; the friction coefficient and
+        # the two reading switches (Painleve, touches) are dimensionless, each its own group
+        extra = [q for q in m.param_names if q in ("mu_wall", "painleve", "touch_check")]
+        assert len(extra) == 3 and (n - len(extra), count - len(extra)) == (11, 8)
 
 
 @pytest.mark.parametrize("name", MODELS)
@@ -162,7 +165,7 @@ def test_groups_are_dimensionless_and_independent(name):
     m = model(name)
     D = dimension_matrix(name)
     r = rng(20)
-    p = m.default_params()
+    p = finite_defaults(m)
     p = np.where(p == 0, 0.01, p) * r.uniform(0.5, 2.0, len(m.param_names))  # no zero groups (rho2, dy_hat)
     g0 = m.groups(p)
     for _ in range(5):
@@ -177,12 +180,22 @@ def test_groups_are_dimensionless_and_independent(name):
     assert np.linalg.matrix_rank(J, tol=1e-6) == len(g0)
 
 
+def finite_defaults(m):
+    """The defaults with a friction coefficient's inf (the no-slip pin) at a finite 0.8."""
+    p = m.default_params()
+    return np.where(np.isinf(p), 0.8, p)
+
+
 # -- setting groups ------------------------------------------------------------------------
 @pytest.mark.parametrize("name", MODELS)
 def test_setting_a_group_changes_only_its_parameter_and_round_trips(name):
     m = model(name)
-    p0 = m.default_params()
+    p0 = finite_defaults(m)
     p0 = np.where(p0 == 0, 0.01 * np.abs(p0).max(), p0)  # I2 = 0 would keep rho2 = 0 whatever m2 does
+    for j, pd in enumerate(m.desc["parameters"]):
+        hi = (pd.get("range") or {}).get("high")
+        if hi is not None and p0[j] * 1.37 > hi:     # a reading switch (0, 1, 2): inside its range
+            p0[j] = 0.5 * hi / 1.37
     g0 = m.groups(p0)
     solves = {g["name"]: g["solves"] for g in m.desc["groups"]}
     uses = {g["name"]: {str(v) for v in sp.sympify(g["expr"], locals={n: sp.Symbol(n) for n in m.param_names}).free_symbols}

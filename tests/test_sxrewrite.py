@@ -57,7 +57,8 @@ def test_engine_functions_equal_the_model_functions(name):
         nx = rhs.size1_in(0)
         for _ in range(20):
             x = rng.uniform(-1.5, 1.5, f.size1_in(0))
-            p = m.params * rng.uniform(0.5, 1.5, len(m.params))
+            # a friction coefficient's inf (no slip) at a finite value: the slip modes need one
+            p = np.where(np.isinf(m.params), 0.8, m.params) * rng.uniform(0.5, 1.5, len(m.params))
             pc = np.concatenate([p, _eval(pre, p)[0]])
             assert pc.size == f.size1_in(1) == fg.size1_in(1)      # what prepare() fills is what f reads
             xdot = _eval(f, x, pc)[0]
