@@ -204,6 +204,8 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
                        "clock_index": -1 if pd["clock_index"] is None else pd["clock_index"],
                        "timeout": oc(pd.get("timeout_outcome") or f"no_event_in_{ph}"),
                        "state": pd["state"]})
+    # the touch guards (modelgen.touches): enabled by a parameter alone, so decided once per phase
+    gated = {gg for pr in (desc.get("touches") or {}).get("pairs", []) for gg in pr["guards"].values()}
     g_ctx = []
     for gi, g in enumerate(guards):
         gd = desc["guards"][g]
@@ -216,6 +218,7 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
                           else oc(gd["at_entry"]),
                       "family": guards.index(gd.get("family") or g),
                       "section_only": gd["next"] is not None and gd["next"] == gd["phase"],
+                      "param_gated": g in gated,
                       "has_reset": gd["outcome"] is None})
     for o in GENERIC_OUTCOMES:
         oc(o)

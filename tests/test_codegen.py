@@ -151,7 +151,7 @@ def harness_functions(name):
     """rhs of every phase, every guard and reset (the first of each at least), contact forces."""
     m = model(name)
     keys = [f"{ph}_rhs" for ph in m.desc["phases"]]
-    keys += [k for k in m.functions if k.startswith("guard_") and not k.endswith("_jac")][:2]
+    keys += [k for k in m.functions if k.startswith("guard_") and not k.endswith(("_jac", "_enabled"))][:2]
     keys += [k for k in m.functions if k.startswith("reset_") and not k.endswith("_jac")][:2]
     keys += [k for k in m.functions if k.endswith("_contact_force")]
     keys += [k for k in m.functions if k.endswith("_rhs_nd")][:1]

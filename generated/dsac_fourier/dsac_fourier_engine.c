@@ -270,6 +270,7 @@ typedef struct {
     int phase, local, direction, next, outcome, at_entry, section_only;
     fn_t jac, reset, reset_jac;
     int family;      /* the spec guard this one copies into a derived contact mode (itself when none) */
+    int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -280,13 +281,13 @@ typedef struct {
 
 static const guard_info GUARDS[DSAC_FOURIER_N_GUARDS] = {
     { 0, 0, 1, -1, 3, -1, 0,
-      FULL_ONLY(dsac_fourier_e_guard_fall_back_jac), NULL, NULL, 0 },  /* fall_back */
+      FULL_ONLY(dsac_fourier_e_guard_fall_back_jac), NULL, NULL, 0, 0 },  /* fall_back */
     { 0, 1, 1, 1, -1, -1, 0,
-      FULL_ONLY(dsac_fourier_e_guard_impact_jac), dsac_fourier_e_reset_impact, FULL_ONLY(dsac_fourier_e_reset_impact_jac), 1 },  /* impact */
+      FULL_ONLY(dsac_fourier_e_guard_impact_jac), dsac_fourier_e_reset_impact, FULL_ONLY(dsac_fourier_e_reset_impact_jac), 1, 0 },  /* impact */
     { 1, 0, 1, 1, -1, -1, 1,
-      FULL_ONLY(dsac_fourier_e_guard_motor_phase_jac), dsac_fourier_e_reset_motor_phase, FULL_ONLY(dsac_fourier_e_reset_motor_phase_jac), 2 },  /* motor_phase */
+      FULL_ONLY(dsac_fourier_e_guard_motor_phase_jac), dsac_fourier_e_reset_motor_phase, FULL_ONLY(dsac_fourier_e_reset_motor_phase_jac), 2, 0 },  /* motor_phase */
     { 1, 1, 1, 0, -1, 4, 0,
-      FULL_ONLY(dsac_fourier_e_guard_release_jac), dsac_fourier_e_reset_release, FULL_ONLY(dsac_fourier_e_reset_release_jac), 3 }  /* release */
+      FULL_ONLY(dsac_fourier_e_guard_release_jac), dsac_fourier_e_reset_release, FULL_ONLY(dsac_fourier_e_reset_release_jac), 3, 0 }  /* release */
 };
 
 #ifndef DSAC_FOURIER_RT_ONLY

@@ -270,6 +270,7 @@ typedef struct {
     int phase, local, direction, next, outcome, at_entry, section_only;
     fn_t jac, reset, reset_jac;
     int family;      /* the spec guard this one copies into a derived contact mode (itself when none) */
+    int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -280,13 +281,13 @@ typedef struct {
 
 static const guard_info GUARDS[PARKOURBOT_N_GUARDS] = {
     { 1, 0, 1, -1, 3, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_collapse_jac), NULL, NULL, 0 },  /* collapse */
+      FULL_ONLY(parkourbot_e_guard_collapse_jac), NULL, NULL, 0, 0 },  /* collapse */
     { 0, 0, 1, -1, 4, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_fall_back_jac), NULL, NULL, 1 },  /* fall_back */
+      FULL_ONLY(parkourbot_e_guard_fall_back_jac), NULL, NULL, 1, 0 },  /* fall_back */
     { 1, 1, 1, 0, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_liftoff_jac), parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac), 2 },  /* liftoff */
+      FULL_ONLY(parkourbot_e_guard_liftoff_jac), parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac), 2, 0 },  /* liftoff */
     { 0, 1, 1, 1, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_touchdown_jac), parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 3 }  /* touchdown */
+      FULL_ONLY(parkourbot_e_guard_touchdown_jac), parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 3, 0 }  /* touchdown */
 };
 
 #ifndef PARKOURBOT_RT_ONLY

@@ -265,6 +265,7 @@ typedef struct {
     int phase, local, direction, next, outcome, at_entry, section_only;
     fn_t jac, reset, reset_jac;
     int family;      /* the spec guard this one copies into a derived contact mode (itself when none) */
+    int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -275,11 +276,11 @@ typedef struct {
 
 static const guard_info GUARDS[RIMLESS_WHEEL_N_GUARDS] = {
     { 0, 0, 1, -1, 2, -1, 0,
-      FULL_ONLY(rimless_wheel_e_guard_lift_off_jac), NULL, NULL, 0 },  /* lift_off */
+      FULL_ONLY(rimless_wheel_e_guard_lift_off_jac), NULL, NULL, 0, 0 },  /* lift_off */
     { 0, 1, -1, 0, -1, -1, 1,
-      FULL_ONLY(rimless_wheel_e_guard_next_spoke_jac), rimless_wheel_e_reset_next_spoke, FULL_ONLY(rimless_wheel_e_reset_next_spoke_jac), 1 },  /* next_spoke */
+      FULL_ONLY(rimless_wheel_e_guard_next_spoke_jac), rimless_wheel_e_reset_next_spoke, FULL_ONLY(rimless_wheel_e_reset_next_spoke_jac), 1, 0 },  /* next_spoke */
     { 0, 2, -1, -1, 3, 3, 0,
-      FULL_ONLY(rimless_wheel_e_guard_rolled_back_jac), NULL, NULL, 2 }  /* rolled_back */
+      FULL_ONLY(rimless_wheel_e_guard_rolled_back_jac), NULL, NULL, 2, 0 }  /* rolled_back */
 };
 
 #ifndef RIMLESS_WHEEL_RT_ONLY

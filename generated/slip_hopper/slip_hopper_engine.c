@@ -270,6 +270,7 @@ typedef struct {
     int phase, local, direction, next, outcome, at_entry, section_only;
     fn_t jac, reset, reset_jac;
     int family;      /* the spec guard this one copies into a derived contact mode (itself when none) */
+    int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -280,15 +281,15 @@ typedef struct {
 
 static const guard_info GUARDS[SLIP_HOPPER_N_GUARDS] = {
     { 0, 0, -1, 0, -1, -1, 1,
-      FULL_ONLY(slip_hopper_e_guard_apex_jac), slip_hopper_e_reset_apex, FULL_ONLY(slip_hopper_e_reset_apex_jac), 0 },  /* apex */
+      FULL_ONLY(slip_hopper_e_guard_apex_jac), slip_hopper_e_reset_apex, FULL_ONLY(slip_hopper_e_reset_apex_jac), 0, 0 },  /* apex */
     { 1, 0, 1, -1, 3, -1, 0,
-      FULL_ONLY(slip_hopper_e_guard_fall_jac), NULL, NULL, 1 },  /* fall */
+      FULL_ONLY(slip_hopper_e_guard_fall_jac), NULL, NULL, 1, 0 },  /* fall */
     { 1, 1, 1, 0, -1, -1, 0,
-      FULL_ONLY(slip_hopper_e_guard_liftoff_jac), slip_hopper_e_reset_liftoff, FULL_ONLY(slip_hopper_e_reset_liftoff_jac), 2 },  /* liftoff */
+      FULL_ONLY(slip_hopper_e_guard_liftoff_jac), slip_hopper_e_reset_liftoff, FULL_ONLY(slip_hopper_e_reset_liftoff_jac), 2, 0 },  /* liftoff */
     { 1, 2, -1, -1, 4, -1, 0,
-      FULL_ONLY(slip_hopper_e_guard_stumble_jac), NULL, NULL, 3 },  /* stumble */
+      FULL_ONLY(slip_hopper_e_guard_stumble_jac), NULL, NULL, 3, 0 },  /* stumble */
     { 0, 1, 1, 1, -1, -1, 0,
-      FULL_ONLY(slip_hopper_e_guard_touchdown_jac), slip_hopper_e_reset_touchdown, FULL_ONLY(slip_hopper_e_reset_touchdown_jac), 4 }  /* touchdown */
+      FULL_ONLY(slip_hopper_e_guard_touchdown_jac), slip_hopper_e_reset_touchdown, FULL_ONLY(slip_hopper_e_reset_touchdown_jac), 4, 0 }  /* touchdown */
 };
 
 #ifndef SLIP_HOPPER_RT_ONLY
