@@ -273,6 +273,7 @@ typedef struct {
     int phase, local, direction, next, outcome, at_entry, section_only;
     fn_t jac, reset, reset_jac;
     int family;      /* the spec guard this one copies into a derived contact mode (itself when none) */
+    int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -283,17 +284,17 @@ typedef struct {
 
 static const guard_info GUARDS[PARKOURBOT_N_GUARDS] = {
     { 1, 0, 1, -1, 3, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_collapse_jac), NULL, NULL, 0 },  /* collapse */
+      FULL_ONLY(parkourbot_e_guard_collapse_jac), NULL, NULL, 0, 0 },  /* collapse */
     { 0, 0, 1, -1, 4, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_fall_back_jac), NULL, NULL, 1 },  /* fall_back */
+      FULL_ONLY(parkourbot_e_guard_fall_back_jac), NULL, NULL, 1, 0 },  /* fall_back */
     { 1, 1, 1, 0, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_liftoff_jac), parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac), 2 },  /* liftoff */
+      FULL_ONLY(parkourbot_e_guard_liftoff_jac), parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac), 2, 0 },  /* liftoff */
     { 1, 2, 1, 0, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_liftoff_leg_unloaded_jac), parkourbot_e_reset_liftoff_leg_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_jac), 3 },  /* liftoff_leg_unloaded */
+      FULL_ONLY(parkourbot_e_guard_liftoff_leg_unloaded_jac), parkourbot_e_reset_liftoff_leg_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_jac), 3, 0 },  /* liftoff_leg_unloaded */
     { 1, 3, 1, 0, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_liftoff_unloaded_jac), parkourbot_e_reset_liftoff_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_jac), 4 },  /* liftoff_unloaded */
+      FULL_ONLY(parkourbot_e_guard_liftoff_unloaded_jac), parkourbot_e_reset_liftoff_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_jac), 4, 0 },  /* liftoff_unloaded */
     { 0, 1, 1, 1, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_touchdown_jac), parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 5 }  /* touchdown */
+      FULL_ONLY(parkourbot_e_guard_touchdown_jac), parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 5, 0 }  /* touchdown */
 };
 
 #ifndef PARKOURBOT_RT_ONLY
@@ -1180,6 +1181,12 @@ static int simulate_impl(parkourbot_workspace* ws, const parkourbot_options* opt
         int gid;
         casadi_real work;
         for (i = 0; i < ph->ng; i++) active[i] = active_all[ph->guard_ids[i]];
+        if (ph->enabled != NULL) {
+            /* a guard the parameters switch off (a touch under touch_check = 0) is not watched at all */
+            call1(ws, ph->enabled, ws->x, p, ws->gtmp, NULL);
+            for (i = 0; i < ph->ng; i++)
+                if (GUARDS[ph->guard_ids[i]].param_gated && !(ws->gtmp[i] > 0)) active[i] = 0;
+        }
         if (cur != checked_phase || p != checked_p) {
             /* every phase starts with a positive definite mass matrix, or the run stops (hybrid.py) */
             checked_phase = cur;
@@ -1456,6 +1463,11 @@ int parkourbot_rt_advance(parkourbot_rt_state* st, parkourbot_workspace* ws, cas
                 const guard_info* G = &GUARDS[ph->guard_ids[i]];
                 if (!G->section_only && crossed(ws->g[i], ws->gnew[i], G->direction)) {
                     casadi_real th;
+                    if (G->param_gated) {
+                        /* switched off by the parameters (a touch under touch_check = 0): no locating */
+                        call1(ws, ph->enabled, ws->y, st->p, ws->gtmp, NULL);
+                        if (!(ws->gtmp[i] > 0)) continue;
+                    }
                     /* once per step: guards on one surface (a family's copies with their enabling
                      * conditions) cross together, and the dense output's stages cost right-hand sides */
                     if (!prepared) dense_prepare(ws, ph, ws->y, ws->ynew, left);
