@@ -98,6 +98,10 @@ class RefSim:
                 hit = (g, te[ok[0]], ye[ok[0]])
         if hit is None:
             return None, sol.t[-1], sol.y[:, -1], sol
+        if sol.t[-1] > hit[1]:
+            # the hit was a recorded (non-terminal) crossing: the dense output must end there
+            sol = solve_ivp(f, (t0, hit[1]), z0, method="DOP853", rtol=self.rtol, atol=self.atol,
+                            dense_output=True)
         return hit[0], hit[1], hit[2], sol
 
     def simulate(self, x0, phase, params, stop_guard=None, stops=1, max_events=400):
