@@ -31,12 +31,15 @@ class Section:
     name: str
 
     def check_fixed(self, x, p):
-        """Refuse a crossing the section cannot represent: its fixed coordinates (those not in its
+        """Refuse a crossing the section cannot represent: its fixed velocities (those not in its
         state) must hold there, as `release` fixes y_dot = 0, which a release while sliding breaks."""
         x = np.asarray(x, dtype=float).ravel()
         back = np.asarray(self.to_state(self.from_state(x, p), p)).ravel()
         names = self.model.desc["phases"][self.phase]["state"]
-        fixed = set(self.desc.get("fixed", ())) - self._heights()
+        # the velocities only: a fixed position is a symmetry reduction (a translation: the walker's
+        # stance foot, the ParkourBot's foot height) that a crossing elsewhere satisfies as well
+        pd = self.model.desc["phases"][self.phase]
+        fixed = set(self.desc.get("fixed", ())) & {c + "_dot" for c in pd["coordinates"]}
         bad = [(n, a) for n, a, b in zip(names, x, back) if n in fixed and abs(a - b) > 1e-9 * (1.0 + abs(a))]
         if bad:
             others = [s for s, d in self.model.desc["sections"].items()
@@ -44,30 +47,6 @@ class Section:
             raise ModelError(f"section {self.name} fixes {', '.join(n for n, _a in bad)} but the run crosses it with "
                              + ", ".join(f"{n} = {a:.3g}" for n, a in bad)
                              + (f": use --section {others[0]}" if others else ""))
-
-    def _heights(self):
-        """Fixed state components that only raise the robot (base y moves one for one, nothing
-        else does) and that neither the phase's flow nor its guards read: a climbing run crosses
-        the section higher than its representative (the ParkourBot's y_foot), the same point."""
-        if getattr(self, "_height_names", None) is None:
-            m, names = self.model, self.model.desc["phases"][self.phase]["state"]
-            coords = [c["name"] for c in m.desc["coordinates"]]
-            out = set()
-            if "y" in coords:
-                x = ca.SX.sym("x", len(names))
-                p = ca.SX.sym("p", len(m.param_names))
-                J = ca.jacobian(m.f(f"{self.phase}_base")(x, p), x)
-                read = [m.f(f"{self.phase}_rhs")] + [m.f(f"guard_{g}") for g, d in m.desc["guards"].items()
-                                                     if d["phase"] == self.phase]
-                for i, n in enumerate(names):
-                    col = J[:, i]
-                    unit = [1.0 if k == coords.index("y") else 0.0 for k in range(len(coords))]
-                    if not all(col[k].is_constant() and float(ca.evalf(col[k])) == unit[k] for k in range(len(coords))):
-                        continue
-                    if all(not f.which_depends("x", [f.name_out(0)], 1, False)[i] for f in read):
-                        out.add(n)
-            self._height_names = out
-        return self._height_names
 
     def __post_init__(self):
         desc = self.model.desc["sections"].get(self.name)
