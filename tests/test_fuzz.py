@@ -200,7 +200,9 @@ def test_cli_set_values_exit_0_or_one_line_2(name, value, with_equals):
     else:
         import json
         obj = json.loads(so)
-        assert all(math.isfinite(v["value"]) for v in obj["parameters"].values())
+        # finite, or "inf" for a friction coefficient (its range admits it: the no-slip pin); JSON has no inf
+        assert all(v["value"] == "inf" and k == "mu_wall" if isinstance(v["value"], str) else math.isfinite(v["value"])
+                   for k, v in obj["parameters"].items())
 
 
 # -- random section points and parameters for every model's map --------------------------------------
