@@ -206,6 +206,19 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
                        "state": pd["state"]})
     # the touch guards (modelgen.touches): enabled by a parameter alone, so decided once per phase
     gated = {gg for pr in (desc.get("touches") or {}).get("pairs", []) for gg in pr["guards"].values()}
+    # ... and every guard whose enabling conditions read no state (a reading switch: the ParkourBot's
+    # lift-off readings): its rows of the phase's enabled function have an empty Jacobian in x
+    fn_by_name = {f.name(): f for f in fns}
+    for ph in phases:
+        en = fn_by_name.get(f"{name}_e_{ph}_enabled")
+        if en is None:
+            continue
+        jac = en.sparsity_jac(0, 0)
+        local = [g for g in guards if desc["guards"][g]["phase"] == ph]
+        for li, g in enumerate(local):
+            if desc["guards"][g].get("enabled_when") and jac.colind() is not None and \
+                    not any(jac.row()[k] == li for k in range(jac.nnz())):
+                gated.add(g)
     g_ctx = []
     for gi, g in enumerate(guards):
         gd = desc["guards"][g]

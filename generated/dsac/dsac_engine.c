@@ -350,7 +350,7 @@ static const guard_info GUARDS[DSAC_N_GUARDS] = {
     { 2, 5, 1, 0, -1, 9, 0,
       FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 24, 0 },  /* release_stance_slip_pos */
     { 1, 6, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_painleve_flight_consistent_jac), dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 24, 0 },  /* stance_painleve_flight_consistent */
+      FULL_ONLY(dsac_e_guard_stance_painleve_flight_consistent_jac), dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 24, 1 },  /* stance_painleve_flight_consistent */
     { 1, 7, 1, 3, -1, -2, 0,
       FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 28, 0 },  /* stance_slip_neg_begins */
     { 1, 8, 1, -1, 10, -2, 0,

@@ -288,11 +288,11 @@ static const guard_info GUARDS[PARKOURBOT_N_GUARDS] = {
     { 0, 0, 1, -1, 4, -1, 0,
       FULL_ONLY(parkourbot_e_guard_fall_back_jac), NULL, NULL, 1, 0 },  /* fall_back */
     { 1, 1, 1, 0, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_liftoff_jac), parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac), 2, 0 },  /* liftoff */
+      FULL_ONLY(parkourbot_e_guard_liftoff_jac), parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac), 2, 1 },  /* liftoff */
     { 1, 2, 1, 0, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_liftoff_leg_unloaded_jac), parkourbot_e_reset_liftoff_leg_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_jac), 3, 0 },  /* liftoff_leg_unloaded */
+      FULL_ONLY(parkourbot_e_guard_liftoff_leg_unloaded_jac), parkourbot_e_reset_liftoff_leg_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_jac), 3, 1 },  /* liftoff_leg_unloaded */
     { 1, 3, 1, 0, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_liftoff_unloaded_jac), parkourbot_e_reset_liftoff_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_jac), 4, 0 },  /* liftoff_unloaded */
+      FULL_ONLY(parkourbot_e_guard_liftoff_unloaded_jac), parkourbot_e_reset_liftoff_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_jac), 4, 1 },  /* liftoff_unloaded */
     { 0, 1, 1, 1, -1, -1, 0,
       FULL_ONLY(parkourbot_e_guard_touchdown_jac), parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 5, 0 }  /* touchdown */
 };
