@@ -100,21 +100,50 @@ def _description(spec, phases, nd, builder, section_phase, defaults_groups):
             "timeout_outcome": sp_ph.timeout_outcome,
             "max_duration": None if sp_ph.max_duration is None else str(sp_ph.max_duration),
         }
+        if sp_ph.mode_of is not None:
+            # a derived contact mode (modelgen.friction): the spec phase it belongs to, and its sliding
+            desc["phases"][name]["mode_of"] = sp_ph.mode_of
+            desc["phases"][name]["sliding"] = dict(sp_ph.sliding)
+        for c in ph.contacts:
+            if c.friction is not None:
+                desc["phases"][name]["contacts"][[k.name for k in ph.contacts].index(c.name)]["friction"] = str(c.friction)
     for gname, gd in spec.guards.items():
         desc["guards"][gname] = {"phase": gd.phase, "direction": gd.direction, "next": gd.next, "reset": gd.reset,
                                  "outcome": gd.outcome, "expr": str(gd.expr), "description": gd.description,
                                  "at_entry": gd.at_entry}
         if gd.enabled:
             desc["guards"][gname]["enabled_when"] = [str(e) for e in gd.enabled]
+        if gd.family is not None:
+            # the spec guard it copies into a derived contact mode: sections and stops count the family
+            desc["guards"][gname]["family"] = gd.family
+    if getattr(spec, "touches", None):
+        # other points that may touch surfaces (modelgen.touches): the reading's parameter and per
+        # point and surface the guard of each phase, whose value is the gap (planner.sim.touches)
+        desc["touches"] = {"check": spec.touches["check"], "pairs": spec.touches["pairs"]}
     for gname, gd in spec.guards.items():
         if gd.outcome is None:
             rs = spec.resets[gd.reset]
             desc["resets"][gname] = {"name": rs.name, "kind": rs.kind, "flip": rs.flip, "source": gd.phase,
                                      "target": gd.next}
+            if rs.sliding:
+                desc["resets"][gname]["sliding"] = rs.sliding
     for sname, sec in spec.sections.items():
         desc["sections"][sname] = {"guard": sec.guard, "phase": section_phase[sname], "state": sec.state,
                                    "clock_value": None if sec.clock_value is None else float(sp.N(sec.clock_value)),
-                                   "description": sec.description}
+                                   "description": sec.description,
+                                   # the coordinates it sets (not in its state): a crossing must have them
+                                   "fixed": sorted(sec.fixed)}
+    fric = sorted({s.name for c in spec.contacts.values() if c.friction is not None
+                   for s in sp.sympify(c.friction, strict=True).free_symbols})
+    if fric:
+        # parameters of the friction coefficients: where one is finite, sections that fix the sliding
+        # velocity at a release give way to their sliding sibling (same guard, more state)
+        desc["friction_parameters"] = fric
+        for sname, sec in spec.sections.items():
+            sib = [o for o, so in spec.sections.items() if o != sname and so.guard == sec.guard
+                   and set(sec.state) < set(so.state) and set(so.fixed) < set(sec.fixed)]
+            if sib:
+                desc["sections"][sname]["sliding_section"] = sib[0]
     for fname, f in builder.functions.items():
         desc["functions"][fname] = {"c_name": f.name(), "inputs": f.name_in(), "outputs": f.name_out(),
                                     "doc": builder.docs[fname]}
@@ -133,8 +162,9 @@ def _equations_md(spec, phases, resets, nd, nd_phases, defaults_groups):
         h = [(i + 1, _latex(ph.h[i])) for i in range(ph.n)]
         cts = []
         for c in ph.contacts:
-            if c.kind == "pin":
-                cts.append({"name": c.name, "kind": c.kind, "A": _latex(c.A), "bias": _latex(c.bias)})
+            if c.kind in ("pin", "slide"):
+                cts.append({"name": c.name, "kind": c.kind, "A": _latex(c.A), "bias": _latex(c.bias),
+                            "sliding": c.sliding, "mu": _latex(c.friction) if c.friction is not None else None})
             else:
                 cts.append({"name": c.name, "kind": c.kind,
                             # over the budget: -J^-T Q_leg is written as the solve it is at run time
@@ -232,7 +262,7 @@ def render_model(spec: Spec, clock: StageClock | None = None) -> dict:
         _functions_code(spec, builder, files)
     hdr = _TEMPLATES.get_template("model.h.j2").render(
         name=spec.name, NAME=spec.name.upper(), guard=f"{spec.name.upper()}_MODEL_H",
-        parameters=[{"name": p.name, "unit": p.unit, "description": p.description, "c_default": repr(p.default)}
+        parameters=[{"name": p.name, "unit": p.unit, "description": p.description, "c_default": repr(p.default) if math.isfinite(p.default) else "INFINITY"}
                     for p in spec.parameters],
         phases=[{"name": n, "state": ph.state} for n, ph in phases.items()])
     files[f"{spec.name}_model.h"] = hdr.encode()

@@ -12,6 +12,7 @@ into their own CasADi-generated file so that the model's <model>_functions.c is 
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 import tempfile
@@ -22,7 +23,7 @@ import casadi as ca
 from .emit import _TEMPLATES as TEMPLATES, mark_unused_parameters
 from .sxrewrite import hoist_parameters, share_trigonometry
 
-ENGINE_VERSION = "3"
+ENGINE_VERSION = "4"
 
 # outcomes every engine has besides the model's own (guard outcomes, at-entry outcomes, timeouts)
 GENERIC_OUTCOMES = ["left_friction_cone", "integration_failed", "mass_matrix_not_positive_definite",
@@ -70,6 +71,12 @@ def engine_functions(name: str, funcs: dict, desc: dict) -> list:
         add(f"{ph}_mass", [x, p], ["x", "p"], [funcs[f"{ph}_mass_matrix"](x, p)], ["M"])
         add(f"{ph}_guards", [x, p], ["x", "p"], [ca.vertcat(*gv)], ["g"])
         add(f"{ph}_fg", [xs, pext], ["x", "pc"], [f_main, g_main], ["xdot", "g"])
+        # the guards' rates dg/dt = grad g . xdot at a step end, from f there (the engine has it):
+        # with the values they give each guard's cubic Hermite interpolant over a step, where a
+        # guard that crosses zero and comes back inside the step shows (hybrid.graze_suspect)
+        xdot = ca.SX.sym("xdot", nx)
+        gr = [ca.mtimes(ca.reshape(funcs[f"guard_{g}_jac"](x, p), 1, -1), xdot) for g in guards] or [ca.SX.zeros(1)]
+        add(f"{ph}_rates", [x, xdot, p], ["x", "xdot", "p"], [ca.vertcat(*gr)], ["dg_dt"])
         ts = funcs.get(f"{ph}_time_scale")
         tsv = ts(p) if ts is not None else scales(p)[1]
         md = funcs.get(f"{ph}_max_duration")
@@ -197,6 +204,21 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
                        "clock_index": -1 if pd["clock_index"] is None else pd["clock_index"],
                        "timeout": oc(pd.get("timeout_outcome") or f"no_event_in_{ph}"),
                        "state": pd["state"]})
+    # the touch guards (modelgen.touches): enabled by a parameter alone, so decided once per phase
+    gated = {gg for pr in (desc.get("touches") or {}).get("pairs", []) for gg in pr["guards"].values()}
+    # ... and every guard whose enabling conditions read no state (a reading switch: the ParkourBot's
+    # lift-off readings): its rows of the phase's enabled function have an empty Jacobian in x
+    fn_by_name = {f.name(): f for f in fns}
+    for ph in phases:
+        en = fn_by_name.get(f"{name}_e_{ph}_enabled")
+        if en is None:
+            continue
+        jac = en.sparsity_jac(0, 0)
+        local = [g for g in guards if desc["guards"][g]["phase"] == ph]
+        for li, g in enumerate(local):
+            if desc["guards"][g].get("enabled_when") and jac.colind() is not None and \
+                    not any(jac.row()[k] == li for k in range(jac.nnz())):
+                gated.add(g)
     g_ctx = []
     for gi, g in enumerate(guards):
         gd = desc["guards"][g]
@@ -205,8 +227,11 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
                       "local": local, "direction": int(gd["direction"]),
                       "next": -1 if gd["next"] is None else phases.index(gd["next"]),
                       "outcome": -1 if gd["outcome"] is None else oc(gd["outcome"]),
-                      "at_entry": -1 if not gd.get("at_entry") else oc(gd["at_entry"]),
+                      "at_entry": -1 if not gd.get("at_entry") else -2 if gd["at_entry"] == "fire" else -3 if gd["at_entry"] == "leave_first" \
+                          else oc(gd["at_entry"]),
+                      "family": guards.index(gd.get("family") or g),
                       "section_only": gd["next"] is not None and gd["next"] == gd["phase"],
+                      "param_gated": g in gated,
                       "has_reset": gd["outcome"] is None})
     for o in GENERIC_OUTCOMES:
         oc(o)
@@ -228,9 +253,12 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
     return {
         "name": name, "NAME": name.upper(), "version": ENGINE_VERSION,
         "np": len(desc["parameters"]), "params": [p["name"] for p in desc["parameters"]],
-        "defaults": [repr(float(p["default"])) for p in desc["parameters"]],
+        "defaults": [repr(float(p["default"])) if math.isfinite(float(p["default"])) else "INFINITY"   # C99 math.h
+                     for p in desc["parameters"]],
+        "inf_ok": [bool((p.get("range") or {}).get("infinite")) for p in desc["parameters"]],
         "phases": ph_ctx, "guards": g_ctx, "sections": s_ctx,
         "has_enabled": any(p["has_enabled"] for p in ph_ctx),
+        "has_fire": any(gd.get("at_entry") == "fire" for gd in desc["guards"].values()),
         "outcomes": [{"name": o, "NAME": _c_ident(o), "index": k} for k, o in enumerate(outcomes)],
         "nx_max": nx_max, "nxa_max": max(p["nxa"] for p in ph_ctx),
         "ng_max": max([p["ng"] for p in ph_ctx] + [1]),

@@ -80,7 +80,9 @@ class RefSim:
 
             def e(_t, z, gf=gf):
                 return float(gf(z[:n], p))
-            e.terminal = True
+            # a guard with enabling conditions fires only at a crossing where they all hold
+            # (model.json enabled_when): its crossings are recorded and the first enabled one kept
+            e.terminal = m.functions.get(f"guard_{g}_enabled") is None
             e.direction = self.desc["guards"][g]["direction"]
             evs.append(e)
         T = float(m.functions[f"{phase}_max_duration"](p))
@@ -90,10 +92,16 @@ class RefSim:
         assert sol.status >= 0, sol.message
         hit = None
         for g, te, ye in zip(guards, sol.t_events or [], sol.y_events or []):
-            if len(te) and (hit is None or te[0] < hit[1]):
-                hit = (g, te[0], ye[0])
+            en = m.functions.get(f"guard_{g}_enabled")
+            ok = [k for k in range(len(te)) if en is None or np.all(_vec(en(ye[k][:n], p)) > 0)]
+            if ok and (hit is None or te[ok[0]] < hit[1]):
+                hit = (g, te[ok[0]], ye[ok[0]])
         if hit is None:
             return None, sol.t[-1], sol.y[:, -1], sol
+        if sol.t[-1] > hit[1]:
+            # the hit was a recorded (non-terminal) crossing: the dense output must end there
+            sol = solve_ivp(f, (t0, hit[1]), z0, method="DOP853", rtol=self.rtol, atol=self.atol,
+                            dense_output=True)
         return hit[0], hit[1], hit[2], sol
 
     def simulate(self, x0, phase, params, stop_guard=None, stops=1, max_events=400):
@@ -107,8 +115,10 @@ class RefSim:
         skip = {stop_guard}
         clock = self.desc.get("clock")
         for _ in range(max_events):
+            # a guard whose enabling condition fails for these parameters whatever the state (a
+            # touch under the reading touch_check = 0, a slip at mu = inf) never fires
             guards = [g for g, gd in G.items() if gd["phase"] == phase and g not in skip
-                      and not (gd["next"] == gd["phase"] and g != stop_guard)]
+                      and not (gd["next"] == gd["phase"] and g != stop_guard) and not m.never_enabled(g, p)]
             skip = set()
             for g in guards:
                 ae = G[g].get("at_entry")
@@ -236,7 +246,8 @@ def test_each_phase_duration_matches_scipy_to_1e10_of_phase(name):
     t_prev, x, phase = 0.0, x0, sec.phase
     for k, e in enumerate(tr.events[:4]):
         guards = [g for g, gd in G.items() if gd["phase"] == phase
-                  and not (gd["next"] == gd["phase"] and g != sec.guard) and not (k == 0 and g == sec.guard)]
+                  and not (gd["next"] == gd["phase"] and g != sec.guard) and not (k == 0 and g == sec.guard)
+                  and not m.never_enabled(g, p)]
         name_r, t_r, _z, _ = ref.segment(phase, x, p, 0.0, guards)
         assert name_r == e.guard
         dur = e.t - t_prev

@@ -44,30 +44,30 @@ extern "C" {
 #endif
 #endif
 
-#define DSAC_ENGINE_VERSION 3
-#define DSAC_NP 11
+#define DSAC_ENGINE_VERSION 4
+#define DSAC_NP 14
 /* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
-#define DSAC_NPC_MAX 34
+#define DSAC_NPC_MAX 38
 #define DSAC_NX_MAX 7
 #define DSAC_NXA_MAX 8
-#define DSAC_NG_MAX 2
-#define DSAC_NS_MAX 3
-#define DSAC_N_PHASES 2
-#define DSAC_N_GUARDS 4
-#define DSAC_N_SECTIONS 2
-#define DSAC_N_OUTCOMES 13
+#define DSAC_NG_MAX 13
+#define DSAC_NS_MAX 4
+#define DSAC_N_PHASES 4
+#define DSAC_N_GUARDS 40
+#define DSAC_N_SECTIONS 3
+#define DSAC_N_OUTCOMES 20
 /* CasADi call buffers: the largest of the functions a build calls */
 #ifdef DSAC_RT_ONLY
 #define DSAC_SZ_ARG 2
 #define DSAC_SZ_RES 2
 #define DSAC_SZ_IW 1
-#define DSAC_SZ_W 31
+#define DSAC_SZ_W 44
 #define DSAC_N_STAGE_STATES 1      /* the stage states are kept for the variational equations only */
 #else
-#define DSAC_SZ_ARG 2
+#define DSAC_SZ_ARG 3
 #define DSAC_SZ_RES 2
 #define DSAC_SZ_IW 1
-#define DSAC_SZ_W 72
+#define DSAC_SZ_W 140
 #define DSAC_N_STAGE_STATES 12
 #endif
 /* events kept in the workspace's log per call (later ones are counted, not kept) */
@@ -87,17 +87,58 @@ extern "C" {
 #define DSAC_P_g 8
 #define DSAC_P_omega 9
 #define DSAC_P_A 10
+#define DSAC_P_mu_wall 11
+#define DSAC_P_touch_check 12
+#define DSAC_P_painleve 13
 
 enum dsac_phase {
     DSAC_PHASE_FLIGHT = 0,  /* state: x, y, theta, x_dot, y_dot, theta_dot, tau (+ motor work) */
-    DSAC_PHASE_STANCE = 1  /* state: x, y, theta, x_dot, y_dot, theta_dot, tau (+ motor work) */
+    DSAC_PHASE_STANCE = 1,  /* state: x, y, theta, x_dot, y_dot, theta_dot, tau (+ motor work) */
+    DSAC_PHASE_STANCE_SLIP_POS = 2,  /* state: x, y, theta, x_dot, y_dot, theta_dot, tau (+ motor work) */
+    DSAC_PHASE_STANCE_SLIP_NEG = 3  /* state: x, y, theta, x_dot, y_dot, theta_dot, tau (+ motor work) */
 };
 
 enum dsac_guard {
-    DSAC_GUARD_FALL_BACK = 0,
-    DSAC_GUARD_IMPACT = 1,
-    DSAC_GUARD_MOTOR_PHASE = 2,
-    DSAC_GUARD_RELEASE = 3
+    DSAC_GUARD_BODY_TOUCHES_FAR_WALL_IN_FLIGHT = 0,
+    DSAC_GUARD_BODY_TOUCHES_FAR_WALL_IN_STANCE = 1,
+    DSAC_GUARD_BODY_TOUCHES_FAR_WALL_IN_STANCE_SLIP_NEG = 2,
+    DSAC_GUARD_BODY_TOUCHES_FAR_WALL_IN_STANCE_SLIP_POS = 3,
+    DSAC_GUARD_BODY_TOUCHES_TAKEOFF_WALL_IN_FLIGHT = 4,
+    DSAC_GUARD_BODY_TOUCHES_TAKEOFF_WALL_IN_STANCE = 5,
+    DSAC_GUARD_BODY_TOUCHES_TAKEOFF_WALL_IN_STANCE_SLIP_NEG = 6,
+    DSAC_GUARD_BODY_TOUCHES_TAKEOFF_WALL_IN_STANCE_SLIP_POS = 7,
+    DSAC_GUARD_FALL_BACK = 8,
+    DSAC_GUARD_HINGE_TOUCHES_FAR_WALL_IN_FLIGHT = 9,
+    DSAC_GUARD_HINGE_TOUCHES_FAR_WALL_IN_STANCE = 10,
+    DSAC_GUARD_HINGE_TOUCHES_FAR_WALL_IN_STANCE_SLIP_NEG = 11,
+    DSAC_GUARD_HINGE_TOUCHES_FAR_WALL_IN_STANCE_SLIP_POS = 12,
+    DSAC_GUARD_HINGE_TOUCHES_TAKEOFF_WALL_IN_FLIGHT = 13,
+    DSAC_GUARD_HINGE_TOUCHES_TAKEOFF_WALL_IN_STANCE = 14,
+    DSAC_GUARD_HINGE_TOUCHES_TAKEOFF_WALL_IN_STANCE_SLIP_NEG = 15,
+    DSAC_GUARD_HINGE_TOUCHES_TAKEOFF_WALL_IN_STANCE_SLIP_POS = 16,
+    DSAC_GUARD_IMPACT = 17,
+    DSAC_GUARD_IMPACT_PULLS = 18,
+    DSAC_GUARD_IMPACT_SLIP_NEG = 19,
+    DSAC_GUARD_IMPACT_SLIP_POS = 20,
+    DSAC_GUARD_MOTOR_PHASE = 21,
+    DSAC_GUARD_MOTOR_PHASE_STANCE_SLIP_NEG = 22,
+    DSAC_GUARD_MOTOR_PHASE_STANCE_SLIP_POS = 23,
+    DSAC_GUARD_RELEASE = 24,
+    DSAC_GUARD_RELEASE_STANCE_SLIP_NEG = 25,
+    DSAC_GUARD_RELEASE_STANCE_SLIP_POS = 26,
+    DSAC_GUARD_STANCE_PAINLEVE_FLIGHT_CONSISTENT = 27,
+    DSAC_GUARD_STANCE_SLIP_NEG_BEGINS = 28,
+    DSAC_GUARD_STANCE_SLIP_NEG_PAINLEVE = 29,
+    DSAC_GUARD_STANCE_SLIP_NEG_PAINLEVE_LEAVES = 30,
+    DSAC_GUARD_STANCE_SLIP_NEG_REVERSES = 31,
+    DSAC_GUARD_STANCE_SLIP_NEG_STICKS = 32,
+    DSAC_GUARD_STANCE_SLIP_NEG_STOPS_INCONSISTENTLY = 33,
+    DSAC_GUARD_STANCE_SLIP_POS_BEGINS = 34,
+    DSAC_GUARD_STANCE_SLIP_POS_PAINLEVE = 35,
+    DSAC_GUARD_STANCE_SLIP_POS_PAINLEVE_LEAVES = 36,
+    DSAC_GUARD_STANCE_SLIP_POS_REVERSES = 37,
+    DSAC_GUARD_STANCE_SLIP_POS_STICKS = 38,
+    DSAC_GUARD_STANCE_SLIP_POS_STOPS_INCONSISTENTLY = 39
 };
 
 /* outcomes: the same names as climb.planner (Trajectory.outcome) */
@@ -105,21 +146,29 @@ enum dsac_outcome {
     DSAC_COMPLETED = 0,
     DSAC_NEVER_REACHED_WALL = 1,
     DSAC_NEVER_RELEASED = 2,
-    DSAC_FELL_BACK_TO_TAKEOFF_WALL = 3,
-    DSAC_ZERO_LENGTH_STANCE = 4,
-    DSAC_LEFT_FRICTION_CONE = 5,
-    DSAC_INTEGRATION_FAILED = 6,
-    DSAC_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 7,
-    DSAC_STEP_LIMIT_REACHED = 8,
-    DSAC_SECTION_NOT_REACHED = 9,
-    DSAC_TOO_MANY_EVENTS = 10,
-    DSAC_INVALID_INPUT = 11,
-    DSAC_GRAZING_EVENT = 12
+    DSAC_BODY_TOUCHED_FAR_WALL = 3,
+    DSAC_BODY_TOUCHED_TAKEOFF_WALL = 4,
+    DSAC_FELL_BACK_TO_TAKEOFF_WALL = 5,
+    DSAC_HINGE_TOUCHED_FAR_WALL = 6,
+    DSAC_HINGE_TOUCHED_TAKEOFF_WALL = 7,
+    DSAC_IMPACT_IMPULSE_PULLS = 8,
+    DSAC_ZERO_LENGTH_STANCE = 9,
+    DSAC_PAINLEVE_PARADOX = 10,
+    DSAC_NO_CONSISTENT_CONTACT_MODE = 11,
+    DSAC_LEFT_FRICTION_CONE = 12,
+    DSAC_INTEGRATION_FAILED = 13,
+    DSAC_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 14,
+    DSAC_STEP_LIMIT_REACHED = 15,
+    DSAC_SECTION_NOT_REACHED = 16,
+    DSAC_TOO_MANY_EVENTS = 17,
+    DSAC_INVALID_INPUT = 18,
+    DSAC_GRAZING_EVENT = 19
 };
 
 enum dsac_section {
     DSAC_SECTION_RELEASE = 0,  /* theta, theta_dot, tau */
-    DSAC_SECTION_PHASE = 1  /* theta, theta_dot */
+    DSAC_SECTION_RELEASE_SLIDING = 1,  /* theta, theta_dot, y_dot, tau */
+    DSAC_SECTION_PHASE = 2  /* theta, theta_dot */
 };
 
 typedef struct {
@@ -128,6 +177,8 @@ typedef struct {
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
     long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
+    casadi_real first_step;  /* each phase's first step, in units of its time scale (1/12) */
+    casadi_real max_step;    /* the largest step, in units of the phase's time scale; <= 0: unbounded */
 } dsac_options;
 
 typedef struct {
@@ -169,6 +220,10 @@ typedef struct {
     casadi_real jac2[DSAC_NX_MAX * DSAC_NX_MAX];
     casadi_real dg[DSAC_NX_MAX];
     casadi_real mass[3 * 3];
+    /* guard rates dg/dt at the start and the end of the step, and at a point inside it (the
+     * graze check: a guard that crosses zero and comes back inside one step) */
+    casadi_real r[DSAC_NG_MAX], rnew[DSAC_NG_MAX], rtmp[DSAC_NG_MAX];
+    casadi_real ftmp[DSAC_NXA_MAX];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -210,7 +265,8 @@ extern const char* const dsac_section_names[DSAC_N_SECTIONS];
 extern const int dsac_section_ns[DSAC_N_SECTIONS];
 extern const int dsac_section_phase[DSAC_N_SECTIONS];
 
-/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry */
+/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry, first step
+ * 1/12 of the phase's time scale, no largest step */
 void dsac_default_options(dsac_options* opt);
 /* sizeof(dsac_workspace), for callers that allocate it themselves (ctypes) */
 long dsac_workspace_size(void);

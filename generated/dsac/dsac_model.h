@@ -7,7 +7,9 @@
 #ifndef DSAC_MODEL_H
 #define DSAC_MODEL_H
 
-#define DSAC_N_PARAMS 11
+#include <math.h>   /* INFINITY: a friction coefficient's default, the no-slip pin */
+
+#define DSAC_N_PARAMS 14
 #define DSAC_P_m1 0 /* kg: leg mass */
 #define DSAC_P_m2 1 /* kg: body mass */
 #define DSAC_P_l1 2 /* m: leg length */
@@ -19,6 +21,9 @@
 #define DSAC_P_g 8 /* m/s^2: gravitational acceleration (air table, a tenth of g) */
 #define DSAC_P_omega 9 /* rad/s: motor sinusoid frequency */
 #define DSAC_P_A 10 /* rad: motor sinusoid amplitude */
+#define DSAC_P_mu_wall 11 /* 1: tip-wall Coulomb friction coefficient (inf: no-slip pin) */
+#define DSAC_P_touch_check 12 /* 1: 1: a touch of the hinge or body with a wall ends the run (0: the thesis's reading, only the tip touches) */
+#define DSAC_P_painleve 13 /* 1: Painleve reading of a frictional contact: 0 stop with painleve_paradox, 1 keep contact until the cone then leave, 2 leave as soon as flight is consistent (finite mu_wall only) */
 
 static const double dsac_default_params[DSAC_N_PARAMS] = {
     0.3, /* m1 */
@@ -31,7 +36,10 @@ static const double dsac_default_params[DSAC_N_PARAMS] = {
     0.045, /* d_wall */
     0.9807, /* g */
     15.0, /* omega */
-    0.8 /* A */
+    0.8, /* A */
+    INFINITY, /* mu_wall */
+    0.0, /* touch_check */
+    0.0 /* painleve */
 };
 
 #define DSAC_FLIGHT_NX 7
@@ -51,5 +59,23 @@ static const double dsac_default_params[DSAC_N_PARAMS] = {
 #define DSAC_STANCE_X_y_dot 4
 #define DSAC_STANCE_X_theta_dot 5
 #define DSAC_STANCE_X_tau 6
+
+#define DSAC_STANCE_SLIP_POS_NX 7
+#define DSAC_STANCE_SLIP_POS_X_x 0
+#define DSAC_STANCE_SLIP_POS_X_y 1
+#define DSAC_STANCE_SLIP_POS_X_theta 2
+#define DSAC_STANCE_SLIP_POS_X_x_dot 3
+#define DSAC_STANCE_SLIP_POS_X_y_dot 4
+#define DSAC_STANCE_SLIP_POS_X_theta_dot 5
+#define DSAC_STANCE_SLIP_POS_X_tau 6
+
+#define DSAC_STANCE_SLIP_NEG_NX 7
+#define DSAC_STANCE_SLIP_NEG_X_x 0
+#define DSAC_STANCE_SLIP_NEG_X_y 1
+#define DSAC_STANCE_SLIP_NEG_X_theta 2
+#define DSAC_STANCE_SLIP_NEG_X_x_dot 3
+#define DSAC_STANCE_SLIP_NEG_X_y_dot 4
+#define DSAC_STANCE_SLIP_NEG_X_theta_dot 5
+#define DSAC_STANCE_SLIP_NEG_X_tau 6
 
 #endif

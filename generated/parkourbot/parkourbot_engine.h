@@ -44,16 +44,16 @@ extern "C" {
 #endif
 #endif
 
-#define PARKOURBOT_ENGINE_VERSION 3
-#define PARKOURBOT_NP 11
+#define PARKOURBOT_ENGINE_VERSION 4
+#define PARKOURBOT_NP 12
 /* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
-#define PARKOURBOT_NPC_MAX 15
+#define PARKOURBOT_NPC_MAX 16
 #define PARKOURBOT_NX_MAX 6
 #define PARKOURBOT_NXA_MAX 6
-#define PARKOURBOT_NG_MAX 2
+#define PARKOURBOT_NG_MAX 4
 #define PARKOURBOT_NS_MAX 2
 #define PARKOURBOT_N_PHASES 2
-#define PARKOURBOT_N_GUARDS 4
+#define PARKOURBOT_N_GUARDS 6
 #define PARKOURBOT_N_SECTIONS 1
 #define PARKOURBOT_N_OUTCOMES 13
 /* CasADi call buffers: the largest of the functions a build calls */
@@ -61,10 +61,10 @@ extern "C" {
 #define PARKOURBOT_SZ_ARG 2
 #define PARKOURBOT_SZ_RES 2
 #define PARKOURBOT_SZ_IW 1
-#define PARKOURBOT_SZ_W 10
+#define PARKOURBOT_SZ_W 16
 #define PARKOURBOT_N_STAGE_STATES 1      /* the stage states are kept for the variational equations only */
 #else
-#define PARKOURBOT_SZ_ARG 2
+#define PARKOURBOT_SZ_ARG 3
 #define PARKOURBOT_SZ_RES 2
 #define PARKOURBOT_SZ_IW 1
 #define PARKOURBOT_SZ_W 20
@@ -86,7 +86,8 @@ extern "C" {
 #define PARKOURBOT_P_psi0 7
 #define PARKOURBOT_P_zeta0_hat 8
 #define PARKOURBOT_P_c_t 9
-#define PARKOURBOT_P_sweep 10
+#define PARKOURBOT_P_liftoff_reading 10
+#define PARKOURBOT_P_sweep 11
 
 enum parkourbot_phase {
     PARKOURBOT_PHASE_FLIGHT = 0,  /* state: x, y, x_dot, y_dot */
@@ -97,7 +98,9 @@ enum parkourbot_guard {
     PARKOURBOT_GUARD_COLLAPSE = 0,
     PARKOURBOT_GUARD_FALL_BACK = 1,
     PARKOURBOT_GUARD_LIFTOFF = 2,
-    PARKOURBOT_GUARD_TOUCHDOWN = 3
+    PARKOURBOT_GUARD_LIFTOFF_LEG_UNLOADED = 3,
+    PARKOURBOT_GUARD_LIFTOFF_UNLOADED = 4,
+    PARKOURBOT_GUARD_TOUCHDOWN = 5
 };
 
 /* outcomes: the same names as climb.planner (Trajectory.outcome) */
@@ -127,6 +130,8 @@ typedef struct {
     casadi_real friction;    /* friction coefficient of the contact cone; < 0: not checked */
     int strict_entry;        /* 1: a stance starting with the guard already past zero is its at-entry outcome */
     long max_steps;          /* accepted + rejected steps per phase before step_limit_reached */
+    casadi_real first_step;  /* each phase's first step, in units of its time scale (1/12) */
+    casadi_real max_step;    /* the largest step, in units of the phase's time scale; <= 0: unbounded */
 } parkourbot_options;
 
 typedef struct {
@@ -168,6 +173,10 @@ typedef struct {
     casadi_real jac2[PARKOURBOT_NX_MAX * PARKOURBOT_NX_MAX];
     casadi_real dg[PARKOURBOT_NX_MAX];
     casadi_real mass[2 * 2];
+    /* guard rates dg/dt at the start and the end of the step, and at a point inside it (the
+     * graze check: a guard that crosses zero and comes back inside one step) */
+    casadi_real r[PARKOURBOT_NG_MAX], rnew[PARKOURBOT_NG_MAX], rtmp[PARKOURBOT_NG_MAX];
+    casadi_real ftmp[PARKOURBOT_NXA_MAX];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -209,7 +218,8 @@ extern const char* const parkourbot_section_names[PARKOURBOT_N_SECTIONS];
 extern const int parkourbot_section_ns[PARKOURBOT_N_SECTIONS];
 extern const int parkourbot_section_phase[PARKOURBOT_N_SECTIONS];
 
-/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry */
+/* rtol 1e-11, atol 1e-12 (double) or 1e-5 / 1e-6 (float), no friction check, strict entry, first step
+ * 1/12 of the phase's time scale, no largest step */
 void parkourbot_default_options(parkourbot_options* opt);
 /* sizeof(parkourbot_workspace), for callers that allocate it themselves (ctypes) */
 long parkourbot_workspace_size(void);

@@ -68,13 +68,23 @@ extern "C" {
 #define casadi_f22 CASADI_PREFIX(f22)
 #define casadi_f23 CASADI_PREFIX(f23)
 #define casadi_f24 CASADI_PREFIX(f24)
+#define casadi_f25 CASADI_PREFIX(f25)
+#define casadi_f26 CASADI_PREFIX(f26)
+#define casadi_f27 CASADI_PREFIX(f27)
+#define casadi_f28 CASADI_PREFIX(f28)
+#define casadi_f29 CASADI_PREFIX(f29)
 #define casadi_f3 CASADI_PREFIX(f3)
+#define casadi_f30 CASADI_PREFIX(f30)
+#define casadi_f31 CASADI_PREFIX(f31)
+#define casadi_f32 CASADI_PREFIX(f32)
+#define casadi_f33 CASADI_PREFIX(f33)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
@@ -108,9 +118,18 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {11, 1, 1};
+casadi_real casadi_fmin(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x<y ? x : y;
+#else
+  return CLIMB_F(fmin)(x, y);
+#endif
+}
+
+static const casadi_int casadi_s0[3] = {12, 1, 1};
 static const casadi_int casadi_s1[3] = {4, 1, 1};
-static const casadi_int casadi_s2[3] = {15, 1, 1};
+static const casadi_int casadi_s2[3] = {16, 1, 1};
 static const casadi_int casadi_s3[3] = {4, 4, 1};
 static const casadi_int casadi_s4[3] = {2, 2, 1};
 static const casadi_int casadi_s5[3] = {2, 1, 1};
@@ -123,7 +142,7 @@ static const casadi_int casadi_s11[3] = {6, 4, 1};
 static const casadi_int casadi_s12[3] = {6, 2, 1};
 static const casadi_int casadi_s13[3] = {2, 6, 1};
 
-/* parkourbot_e_flight_pre:(p[11])->(c[4]) */
+/* parkourbot_e_flight_pre:(p[12])->(c[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -232,7 +251,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_pre_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_flight_f:(x[4],pc[15])->(xdot[4]) */
+/* parkourbot_e_flight_f:(x[4],pc[16])->(xdot[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -244,7 +263,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a0;
   a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][2]=a0;
-  a0=arg[1][11];
+  a0=arg[1][12];
   if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
@@ -336,7 +355,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_f_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_e_flight_jac:(x[4],p[11])->(df_dx[4x4]) */
+/* parkourbot_e_flight_jac:(x[4],p[12])->(df_dx[4x4]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -451,7 +470,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_flight_mass:(x[4],p[11])->(M[2x2]) */
+/* parkourbot_e_flight_mass:(x[4],p[12])->(M[2x2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -553,7 +572,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_e_flight_guards:(x[4],p[11])->(g[2]) */
+/* parkourbot_e_flight_guards:(x[4],p[12])->(g[2]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -573,7 +592,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=(a2+a5);
   if (res[0]!=0) res[0][0]=a2;
   a0=(a0+a1);
-  a1=arg[1][10];
+  a1=arg[1][11];
   a2=arg[0][3];
   a1=(a1*a2);
   a4=(a4-a1);
@@ -671,7 +690,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_flight_fg:(x[4],pc[15])->(xdot[4],g[2]) */
+/* parkourbot_e_flight_fg:(x[4],pc[16])->(xdot[4],g[2]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -683,18 +702,18 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a0;
   a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][2]=a1;
-  a1=arg[1][11];
-  if (res[0]!=0) res[0][3]=a1;
   a1=arg[1][12];
+  if (res[0]!=0) res[0][3]=a1;
+  a1=arg[1][13];
   a2=arg[0][0];
   a3=(a1-a2);
-  a4=arg[1][14];
+  a4=arg[1][15];
   a3=(a3+a4);
   if (res[1]!=0) res[1][0]=a3;
   a1=(a1+a2);
-  a2=arg[1][13];
+  a2=arg[1][14];
   a3=arg[1][7];
-  a4=arg[1][10];
+  a4=arg[1][11];
   a4=(a4*a0);
   a3=(a3-a4);
   a3=CLIMB_F(cos)(a3);
@@ -793,8 +812,124 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_flight_times:(p[11])->(ts_tmax[2]) */
+/* parkourbot_e_flight_rates:(x[4],xdot[4],p[12])->(dg_dt[2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1][0];
+  a1=(-a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a1=arg[2][1];
+  a2=arg[2][8];
+  a1=(a1*a2);
+  a2=arg[2][7];
+  a3=arg[2][11];
+  a4=arg[0][3];
+  a4=(a3*a4);
+  a2=(a2-a4);
+  a2=CLIMB_F(sin)(a2);
+  a2=(a2*a3);
+  a1=(a1*a2);
+  a2=arg[1][3];
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_rates_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_rates_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_rates_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_rates_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_flight_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_flight_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_flight_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_flight_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "xdot";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_flight_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_flight_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_flight_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_flight_times:(p[12])->(ts_tmax[2]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -811,7 +946,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_alloc_mem(void) {
@@ -895,8 +1030,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_pre:(p[11])->(c[4]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_stance_pre:(p[12])->(c[4]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -919,7 +1054,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre_alloc_mem(void) {
@@ -1003,8 +1138,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_stance_f:(x[6],pc[15])->(xdot[6]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_stance_f:(x[6],pc[16])->(xdot[6]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1015,13 +1150,13 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a1;
   a2=arg[1][5];
   a2=(a2*a0);
-  a3=arg[1][11];
+  a3=arg[1][12];
   a2=(a2-a3);
   a3=arg[1][3];
   a4=arg[0][0];
   a3=(a3*a4);
   a2=(a2+a3);
-  a3=arg[1][12];
+  a3=arg[1][13];
   a5=arg[0][1];
   a6=CLIMB_F(sin)(a5);
   a6=(a3*a6);
@@ -1045,7 +1180,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a5=CLIMB_F(cos)(a5);
   a3=(a3*a5);
   a2=(a2+a3);
-  a3=arg[1][13];
+  a3=arg[1][14];
   a3=(a3*a1);
   a3=(a3*a4);
   a3=(a3*a0);
@@ -1061,7 +1196,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_alloc_mem(void) {
@@ -1147,8 +1282,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_e_stance_jac:(x[6],p[11])->(df_dx[6x6]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_stance_jac:(x[6],p[12])->(df_dx[6x6]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1262,7 +1397,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_alloc_mem(void) {
@@ -1348,8 +1483,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_stance_mass:(x[6],p[11])->(M[2x2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_stance_mass:(x[6],p[12])->(M[2x2]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1367,7 +1502,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_alloc_mem(void) {
@@ -1453,25 +1588,55 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_e_stance_guards:(x[6],p[11])->(g[2]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_stance_guards:(x[6],p[12])->(g[4]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2;
+  casadi_real a0, a1, a2, a3, a4, a5;
   a0=CLIMB_R(5.0000000000000003e-02);
   a1=arg[1][1];
   a0=(a0*a1);
   a2=arg[0][0];
   a0=(a0-a2);
   if (res[0]!=0) res[0][0]=a0;
-  a2=(a2-a1);
-  if (res[0]!=0) res[0][1]=a2;
+  a0=(a2-a1);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[1][5];
+  a3=arg[0][2];
+  a0=(a0*a3);
+  a3=arg[1][3];
+  a4=(a1-a2);
+  a4=(a3*a4);
+  a4=(a0-a4);
+  if (res[0]!=0) res[0][2]=a4;
+  a4=arg[0][1];
+  a5=CLIMB_F(cos)(a4);
+  a0=(a0*a5);
+  a1=(a3*a1);
+  a1=(a1*a5);
+  a0=(a0-a1);
+  a3=(a3*a2);
+  a3=(a3*a5);
+  a0=(a0+a3);
+  a3=arg[1][6];
+  a5=arg[0][3];
+  a3=(a3*a5);
+  a3=(a3/a2);
+  a4=CLIMB_F(sin)(a4);
+  a3=(a3*a4);
+  a0=(a0-a3);
+  a3=arg[1][9];
+  a3=(a3*a5);
+  a3=(a3*a2);
+  a3=(a3*a4);
+  a0=(a0-a3);
+  if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_alloc_mem(void) {
@@ -1536,7 +1701,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -1557,71 +1722,88 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_stance_fg:(x[6],pc[15])->(xdot[6],g[2]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_stance_fg:(x[6],pc[16])->(xdot[6],g[4]) */
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
-  a0=arg[0][2];
-  if (res[0]!=0) res[0][0]=a0;
-  a1=arg[0][3];
-  if (res[0]!=0) res[0][1]=a1;
-  a2=arg[1][5];
-  a2=(a2*a0);
-  a3=arg[1][11];
-  a2=(a2-a3);
-  a3=arg[1][3];
-  a4=arg[0][0];
-  a3=(a3*a4);
-  a2=(a2+a3);
-  a3=arg[1][12];
-  a5=arg[0][1];
-  a6=CLIMB_F(sin)(a5);
-  a6=(a3*a6);
-  a2=(a2+a6);
-  a6=arg[1][0];
-  a7=casadi_sq(a1);
-  a7=(a6*a7);
-  a7=(a7*a4);
-  a2=(a2-a7);
-  a2=(a2/a6);
-  a2=(-a2);
-  if (res[0]!=0) res[0][2]=a2;
-  a2=arg[1][6];
-  a2=(a2*a1);
-  a7=arg[1][9];
-  a7=(a7*a1);
-  a8=casadi_sq(a4);
-  a7=(a7*a8);
-  a2=(a2+a7);
-  a3=(a3*a4);
-  a5=CLIMB_F(cos)(a5);
-  a3=(a3*a5);
-  a2=(a2+a3);
-  a3=arg[1][13];
-  a3=(a3*a1);
-  a3=(a3*a4);
-  a3=(a3*a0);
-  a2=(a2+a3);
-  a6=(a6*a8);
-  a2=(a2/a6);
-  a2=(-a2);
-  if (res[0]!=0) res[0][3]=a2;
-  a2=CLIMB_R(0.);
-  if (res[0]!=0) res[0][4]=a2;
-  if (res[0]!=0) res[0][5]=a2;
-  a2=arg[1][14];
-  a2=(a2-a4);
-  if (res[1]!=0) res[1][0]=a2;
-  a2=arg[1][1];
-  a4=(a4-a2);
-  if (res[1]!=0) res[1][1]=a4;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[0][2];
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0][3];
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[1][5];
+  a02=(a02*a00);
+  a03=arg[1][12];
+  a04=(a02-a03);
+  a05=arg[1][3];
+  a06=arg[0][0];
+  a07=(a05*a06);
+  a04=(a04+a07);
+  a08=arg[1][13];
+  a09=arg[0][1];
+  a10=CLIMB_F(sin)(a09);
+  a11=(a08*a10);
+  a04=(a04+a11);
+  a11=arg[1][0];
+  a12=casadi_sq(a01);
+  a12=(a11*a12);
+  a12=(a12*a06);
+  a04=(a04-a12);
+  a04=(a04/a11);
+  a04=(-a04);
+  if (res[0]!=0) res[0][2]=a04;
+  a04=arg[1][6];
+  a04=(a04*a01);
+  a12=arg[1][9];
+  a12=(a12*a01);
+  a13=casadi_sq(a06);
+  a14=(a12*a13);
+  a14=(a04+a14);
+  a08=(a08*a06);
+  a09=CLIMB_F(cos)(a09);
+  a08=(a08*a09);
+  a14=(a14+a08);
+  a08=arg[1][14];
+  a08=(a08*a01);
+  a08=(a08*a06);
+  a08=(a08*a00);
+  a14=(a14+a08);
+  a11=(a11*a13);
+  a14=(a14/a11);
+  a14=(-a14);
+  if (res[0]!=0) res[0][3]=a14;
+  a14=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a14;
+  if (res[0]!=0) res[0][5]=a14;
+  a14=arg[1][15];
+  a14=(a14-a06);
+  if (res[1]!=0) res[1][0]=a14;
+  a14=arg[1][1];
+  a11=(a06-a14);
+  if (res[1]!=0) res[1][1]=a11;
+  a14=(a14-a06);
+  a05=(a05*a14);
+  a05=(a02-a05);
+  if (res[1]!=0) res[1][2]=a05;
+  a02=(a02*a09);
+  a03=(a03*a09);
+  a02=(a02-a03);
+  a07=(a07*a09);
+  a02=(a02+a07);
+  a04=(a04/a06);
+  a04=(a04*a10);
+  a02=(a02-a04);
+  a12=(a12*a06);
+  a12=(a12*a10);
+  a02=(a02-a12);
+  if (res[1]!=0) res[1][3]=a02;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_alloc_mem(void) {
@@ -1688,7 +1870,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_in(casadi
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s6;
-    case 1: return casadi_s5;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
@@ -1709,8 +1891,162 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_stance_times:(p[11])->(ts_tmax[2]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_stance_rates:(x[6],xdot[6],p[12])->(dg_dt[4]) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=arg[1][0];
+  a01=(-a00);
+  if (res[0]!=0) res[0][0]=a01;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[2][3];
+  a02=(a01*a00);
+  a03=arg[2][5];
+  a04=arg[1][2];
+  a05=(a03*a04);
+  a02=(a02+a05);
+  if (res[0]!=0) res[0][2]=a02;
+  a02=arg[2][6];
+  a05=arg[0][3];
+  a06=(a02*a05);
+  a07=arg[0][0];
+  a06=(a06/a07);
+  a08=(a06/a07);
+  a09=arg[0][1];
+  a10=CLIMB_F(sin)(a09);
+  a08=(a08*a10);
+  a11=arg[2][9];
+  a05=(a11*a05);
+  a12=(a05*a10);
+  a08=(a08-a12);
+  a09=CLIMB_F(cos)(a09);
+  a12=(a01*a09);
+  a08=(a08+a12);
+  a08=(a08*a00);
+  a05=(a05*a07);
+  a05=(a05+a06);
+  a05=(a09*a05);
+  a06=(a01*a07);
+  a00=arg[2][1];
+  a01=(a01*a00);
+  a06=(a06-a01);
+  a01=arg[0][2];
+  a01=(a03*a01);
+  a06=(a06+a01);
+  a06=(a10*a06);
+  a05=(a05+a06);
+  a06=arg[1][1];
+  a05=(a05*a06);
+  a08=(a08-a05);
+  a03=(a03*a09);
+  a03=(a03*a04);
+  a08=(a08+a03);
+  a03=(a07*a10);
+  a11=(a11*a03);
+  a10=(a10/a07);
+  a02=(a02*a10);
+  a11=(a11+a02);
+  a02=arg[1][3];
+  a11=(a11*a02);
+  a08=(a08-a11);
+  if (res[0]!=0) res[0][3]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f14(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_rates_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_rates_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_rates_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_rates_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "xdot";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s6;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_times:(p[12])->(ts_tmax[2]) */
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1731,7 +2067,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_alloc_mem(void) {
@@ -1815,8 +2151,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_contact:(x[6],p[11])->(nt[2]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_stance_contact:(x[6],p[12])->(nt[2]) */
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1863,7 +2199,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_alloc_mem(void) {
@@ -1949,8 +2285,119 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_e_guard_collapse_jac:(x[6],p[11])->(dg_dx[1x6]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_stance_enabled:(x[6],p[12])->(enabled[4]) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(5.0000000000000000e-01);
+  a1=arg[1][10];
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=-CLIMB_R(1.5000000000000000e+00);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][2]=a0;
+  a0=-CLIMB_R(5.0000000000000000e-01);
+  a0=(a0+a1);
+  a2=CLIMB_R(1.5000000000000000e+00);
+  a2=(a2-a1);
+  a0=casadi_fmin(a0,a2);
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "enabled";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_collapse_jac:(x[6],p[12])->(dg_dx[1x6]) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1968,7 +2415,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_alloc_mem(void) {
@@ -2054,8 +2501,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_work_bytes(casadi_int *
   return 0;
 }
 
-/* parkourbot_e_guard_fall_back_jac:(x[4],p[11])->(dg_dx[1x4]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_guard_fall_back_jac:(x[4],p[12])->(dg_dx[1x4]) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2071,7 +2518,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_alloc_mem(void) {
@@ -2157,8 +2604,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_guard_liftoff_jac:(x[6],p[11])->(dg_dx[1x6]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_guard_liftoff_jac:(x[6],p[12])->(dg_dx[1x6]) */
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2176,7 +2623,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_alloc_mem(void) {
@@ -2262,8 +2709,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff:(x[6],p[11])->(x_plus[4]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_liftoff:(x[6],p[12])->(x_plus[4]) */
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2295,7 +2742,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_alloc_mem(void) {
@@ -2381,8 +2828,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff_jac:(x[6],p[11])->(dR_dx[4x6]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_liftoff_jac:(x[6],p[12])->(dR_dx[4x6]) */
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2440,7 +2887,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_alloc_mem(void) {
@@ -2526,8 +2973,782 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_guard_touchdown_jac:(x[4],p[11])->(dg_dx[1x4]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_guard_liftoff_leg_unloaded_jac:(x[6],p[12])->(dg_dx[1x6]) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1][3];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[1][5];
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f23(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_leg_unloaded_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_leg_unloaded_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_liftoff_leg_unloaded_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_leg_unloaded_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_leg_unloaded_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_leg_unloaded:(x[6],p[12])->(x_plus[4]) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0][4];
+  a1=arg[0][0];
+  a2=arg[0][1];
+  a3=CLIMB_F(cos)(a2);
+  a4=(a1*a3);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][5];
+  a2=CLIMB_F(sin)(a2);
+  a4=(a1*a2);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  a4=(a0*a3);
+  a5=arg[0][3];
+  a5=(a5*a1);
+  a1=(a5*a2);
+  a4=(a4-a1);
+  if (res[0]!=0) res[0][2]=a4;
+  a0=(a0*a2);
+  a5=(a5*a3);
+  a0=(a0+a5);
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f24(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_leg_unloaded_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_leg_unloaded_jac:(x[6],p[12])->(dR_dx[4x6]) */
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[0][1];
+  a1=CLIMB_F(cos)(a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a0=CLIMB_F(sin)(a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=arg[0][3];
+  a3=(a0*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  a3=(a1*a2);
+  if (res[0]!=0) res[0][3]=a3;
+  a3=arg[0][0];
+  a4=(a3*a0);
+  a4=(-a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a4=(a3*a1);
+  if (res[0]!=0) res[0][5]=a4;
+  a4=arg[0][2];
+  a5=(a4*a0);
+  a2=(a2*a3);
+  a6=(a2*a1);
+  a5=(a5+a6);
+  a5=(-a5);
+  if (res[0]!=0) res[0][6]=a5;
+  a4=(a4*a1);
+  a2=(a2*a0);
+  a4=(a4-a2);
+  if (res[0]!=0) res[0][7]=a4;
+  a4=CLIMB_R(0.);
+  if (res[0]!=0) res[0][8]=a4;
+  if (res[0]!=0) res[0][9]=a4;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a0;
+  if (res[0]!=0) res[0][12]=a4;
+  if (res[0]!=0) res[0][13]=a4;
+  a0=(a0*a3);
+  a0=(-a0);
+  if (res[0]!=0) res[0][14]=a0;
+  a1=(a1*a3);
+  if (res[0]!=0) res[0][15]=a1;
+  a1=CLIMB_R(1.);
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a4;
+  if (res[0]!=0) res[0][18]=a4;
+  if (res[0]!=0) res[0][19]=a4;
+  if (res[0]!=0) res[0][20]=a4;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a4;
+  if (res[0]!=0) res[0][23]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f25(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_leg_unloaded_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_liftoff_unloaded_jac:(x[6],p[12])->(dg_dx[1x6]) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[1][6];
+  a1=arg[0][3];
+  a2=(a0*a1);
+  a3=arg[0][0];
+  a2=(a2/a3);
+  a4=(a2/a3);
+  a5=arg[0][1];
+  a6=CLIMB_F(sin)(a5);
+  a4=(a4*a6);
+  a7=arg[1][9];
+  a1=(a7*a1);
+  a8=(a1*a6);
+  a4=(a4-a8);
+  a8=arg[1][3];
+  a5=CLIMB_F(cos)(a5);
+  a9=(a8*a5);
+  a4=(a4+a9);
+  if (res[0]!=0) res[0][0]=a4;
+  a1=(a1*a3);
+  a1=(a1+a2);
+  a1=(a5*a1);
+  a2=(a8*a3);
+  a4=arg[1][1];
+  a8=(a8*a4);
+  a2=(a2-a8);
+  a8=arg[1][5];
+  a4=arg[0][2];
+  a4=(a8*a4);
+  a2=(a2+a4);
+  a2=(a6*a2);
+  a1=(a1+a2);
+  a1=(-a1);
+  if (res[0]!=0) res[0][1]=a1;
+  a8=(a8*a5);
+  if (res[0]!=0) res[0][2]=a8;
+  a8=(a3*a6);
+  a7=(a7*a8);
+  a6=(a6/a3);
+  a0=(a0*a6);
+  a7=(a7+a0);
+  a7=(-a7);
+  if (res[0]!=0) res[0][3]=a7;
+  a7=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a7;
+  if (res[0]!=0) res[0][5]=a7;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f26(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_unloaded_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_unloaded_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_liftoff_unloaded_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_unloaded_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_unloaded_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_unloaded_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_unloaded:(x[6],p[12])->(x_plus[4]) */
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=arg[0][4];
+  a1=arg[0][0];
+  a2=arg[0][1];
+  a3=CLIMB_F(cos)(a2);
+  a4=(a1*a3);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][5];
+  a2=CLIMB_F(sin)(a2);
+  a4=(a1*a2);
+  a0=(a0+a4);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  a4=(a0*a3);
+  a5=arg[0][3];
+  a5=(a5*a1);
+  a1=(a5*a2);
+  a4=(a4-a1);
+  if (res[0]!=0) res[0][2]=a4;
+  a0=(a0*a2);
+  a5=(a5*a3);
+  a0=(a0+a5);
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f27(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_unloaded_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_unloaded_jac:(x[6],p[12])->(dR_dx[4x6]) */
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[0][1];
+  a1=CLIMB_F(cos)(a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a0=CLIMB_F(sin)(a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=arg[0][3];
+  a3=(a0*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  a3=(a1*a2);
+  if (res[0]!=0) res[0][3]=a3;
+  a3=arg[0][0];
+  a4=(a3*a0);
+  a4=(-a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a4=(a3*a1);
+  if (res[0]!=0) res[0][5]=a4;
+  a4=arg[0][2];
+  a5=(a4*a0);
+  a2=(a2*a3);
+  a6=(a2*a1);
+  a5=(a5+a6);
+  a5=(-a5);
+  if (res[0]!=0) res[0][6]=a5;
+  a4=(a4*a1);
+  a2=(a2*a0);
+  a4=(a4-a2);
+  if (res[0]!=0) res[0][7]=a4;
+  a4=CLIMB_R(0.);
+  if (res[0]!=0) res[0][8]=a4;
+  if (res[0]!=0) res[0][9]=a4;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a0;
+  if (res[0]!=0) res[0][12]=a4;
+  if (res[0]!=0) res[0][13]=a4;
+  a0=(a0*a3);
+  a0=(-a0);
+  if (res[0]!=0) res[0][14]=a0;
+  a1=(a1*a3);
+  if (res[0]!=0) res[0][15]=a1;
+  a1=CLIMB_R(1.);
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a4;
+  if (res[0]!=0) res[0][18]=a4;
+  if (res[0]!=0) res[0][19]=a4;
+  if (res[0]!=0) res[0][20]=a4;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a4;
+  if (res[0]!=0) res[0][23]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f28(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_unloaded_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_touchdown_jac:(x[4],p[12])->(dg_dx[1x4]) */
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2541,7 +3762,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a1=arg[1][8];
   a0=(a0*a1);
   a1=arg[1][7];
-  a2=arg[1][10];
+  a2=arg[1][11];
   a3=arg[0][3];
   a3=(a2*a3);
   a1=(a1-a3);
@@ -2553,7 +3774,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_alloc_mem(void) {
@@ -2639,8 +3860,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_reset_touchdown:(x[4],p[11])->(x_plus[6]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_touchdown:(x[4],p[12])->(x_plus[6]) */
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2650,7 +3871,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a0*a1);
   if (res[0]!=0) res[0][0]=a2;
   a3=arg[1][7];
-  a4=arg[1][10];
+  a4=arg[1][11];
   a5=arg[0][3];
   a4=(a4*a5);
   a3=(a3-a4);
@@ -2682,7 +3903,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_alloc_mem(void) {
@@ -2768,8 +3989,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_e_reset_touchdown_jac:(x[4],p[11])->(dR_dx[6x4]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_touchdown_jac:(x[4],p[12])->(dR_dx[6x4]) */
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2791,7 +4012,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][12]=a00;
   if (res[0]!=0) res[0][13]=a00;
   a01=arg[1][7];
-  a02=arg[1][10];
+  a02=arg[1][11];
   a03=arg[0][3];
   a04=(a02*a03);
   a01=(a01-a04);
@@ -2836,7 +4057,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_alloc_mem(void) {
@@ -2922,8 +4143,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_section_touchdown_to:(s[2],p[11])->(x[6],dx_ds[6x2]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_section_touchdown_to:(s[2],p[12])->(x[6],dx_ds[6x2]) */
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2934,7 +4155,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a00*a01);
   if (res[0]!=0) res[0][0]=a00;
   a01=arg[1][7];
-  a02=arg[1][10];
+  a02=arg[1][11];
   a03=arg[0][1];
   a04=(a02*a03);
   a01=(a01-a04);
@@ -3019,7 +4240,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_alloc_mem(void) {
@@ -3107,8 +4328,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_work_bytes(casadi_int
   return 0;
 }
 
-/* parkourbot_e_section_touchdown_from:(x[6],p[11])->(s[2],ds_dx[2x6]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_section_touchdown_from:(x[6],p[12])->(s[2],ds_dx[2x6]) */
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3152,7 +4373,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from_alloc_mem(void) {

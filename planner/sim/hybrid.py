@@ -12,7 +12,9 @@ No crossing is missed inside a step: a guard whose values at both ends of a step
 side before its crossing but whose rates say it turned towards zero and back inside the step
 (the classic grazing miss) has the extremum of its cubic Hermite interpolant checked; when the
 interpolant comes near zero the true guard's extremum is located on the flow (dg/dt = 0) and a
-crossing before it is refined like any other (graze_crossing).
+crossing before it is refined like any other (graze_crossing). A guard that starts on its surface
+(zero to rounding) at rest relative to it crosses at once when its rate just after the start points
+across (starts_across): the dip is then of any depth, however short, and no step grid resolves it.
 """
 from __future__ import annotations
 
@@ -20,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .integrate import STEPS_PER_CHUNK, check_mass_matrix, mass_matrix_problem, phase_flow
+from .integrate import STEPS_PER_CHUNK, STEPS_PER_TIME_SCALE, check_mass_matrix, mass_matrix_problem, phase_flow
 from .model import Model, ModelError
 
 
@@ -34,6 +36,12 @@ OUTCOME_TEXT = {
     "leg_collapsed": "the leg collapses",
     "fell": "the body reaches the ground",
     "integration_failed": "the integration failed (non-finite state)",
+    # the contact laws with friction (modelgen.friction)
+    "no_consistent_contact_mode": "no contact mode is consistent when the slip stops (neither sticking nor the "
+                                  "reversed slip satisfies the contact laws)",
+    "impact_impulse_pulls": "the sticking impulse of an impact would pull the robot into the wall",
+    "painleve_paradox": "Painleve's paradox: the contact force reaches the friction cone where sliding has a "
+                        "non-positive normal compliance (no unique rigid-body continuation)",
 }
 MAX_STEPS_PER_PHASE = 100_000   # Runge-Kutta steps one phase may take before step_limit_reached
 
@@ -180,15 +188,22 @@ class Simulator:
         samples_x = [np.array(xa[:nx])]
         gvals = np.array(flow.guard_values(xa[:nx], p)).ravel() if flow.guards else np.zeros(0)
         for i in range(len(flow.guards)):
-            lenient = (not self.strict_entry and self.guards[flow.guards[i]].get("at_entry")
+            ae = self.guards[flow.guards[i]].get("at_entry")
+            # "leave_first" (modelgen.friction): a guard met on or past its surface arms once it has left
+            lenient = ((ae == "leave_first" or (not self.strict_entry and ae not in (None, "fire")))
                        and dirs[i] * gvals[i] >= 0.0)
             if flow.guards[i] in disarm or lenient:
                 # starting on this guard's surface: it must leave and come back to fire
                 gvals[i] = dirs[i] * max(abs(gvals[i]), 1e-300) if dirs[i] else gvals[i]
         for i in idx:
             ae = self.guards[flow.guards[i]].get("at_entry")
-            if ae and self.strict_entry and dirs[i] * gvals[i] >= 0.0:
+            if ae and ae not in ("fire", "leave_first") and self.strict_entry and dirs[i] * gvals[i] >= 0.0:
                 return ae, t0, xa, (samples_t, samples_x)
+        for i in idx:
+            # a mode switch at the phase's first instant (a stick mode entered outside its cone)
+            if self.guards[flow.guards[i]].get("at_entry") == "fire" and dirs[i] * gvals[i] >= 0.0 \
+                    and flow.enabled_at(i, xa[:nx], p):
+                return flow.guards[i], t0, xa, (samples_t, samples_x)
         if friction is not None:
             fr = self._friction_violation(phase, xa[:nx], p, friction)
             if fr is not None and fr > 0:
@@ -200,6 +215,11 @@ class Simulator:
         t = 0.0
         x = np.array(xa, dtype=float)
         rates = None             # guard rates at the chunk start (computed on first use)
+        if idx:
+            rates = np.array(flow.guard_rates(x[:nx], p)).ravel()
+            i = self._starts_across(flow, idx, dirs, x, p, gvals, rates, disarm)
+            if i is not None:
+                return flow.guards[i], t0, xa, (samples_t, samples_x)
         chunks = 0
         while t < T_max:
             chunks += 1
@@ -272,6 +292,34 @@ class Simulator:
             return name, t0 + t + d, xe, (samples_t, samples_x)
         return self.phases[phase].get("timeout_outcome") or f"no_event_in_{phase}", t0 + t, x, (samples_t, samples_x)
 
+    def _starts_across(self, flow, idx, dirs, xa, p, gvals, rates, disarm):
+        """Index of the first active guard on its surface at the phase start (zero to rounding: a
+        few ulps of the state's magnitude) at rest relative to it (its rate too, against the state
+        derivative's magnitude: a velocity left at 1e-19 by a mode switch's linear solve is at
+        rest) whose rate changes across it in 1e-9 of the
+        phase's time scale points across it (the DSAC's tip released with an acceleration into
+        the take-off wall), else None; the others on their surface get the value 0 exactly in
+        gvals, so the graze check sees them start on zero. As the compiled engine's starts_across."""
+        nx = flow.nx
+        x = np.asarray(xa[:nx], dtype=float)
+        f = np.array(flow.rhs(x, p)).ravel()
+        eps = np.finfo(float).eps
+        for i in idx:
+            gd = self.guards[flow.guards[i]]
+            if dirs[i] == 0 or flow.guards[i] in disarm or gd.get("at_entry"):
+                continue
+            dg = np.sum(np.abs(np.array(self.model.f(f"guard_{flow.guards[i]}_jac")(x, p)).ravel()))
+            if not (abs(gvals[i]) <= 64 * eps * dg * np.max(np.abs(x))
+                    and abs(rates[i]) <= 64 * eps * dg * np.max(np.abs(f))):
+                continue
+            rate0, gvals[i], rates[i] = rates[i], 0.0, 0.0
+            delta = 1e-9 * flow.time_step(p) * STEPS_PER_TIME_SCALE * flow.refine
+            # the change of the rate, not the rate: the start's own rate is rounding
+            rate_after = float(flow.event_functions[i](xa, p, delta)[2]) - rate0
+            if dirs[i] * rate_after > 0:
+                return i
+        return None
+
     def _graze_crossing(self, flow, i, xc, p, a, b, s0, g_a, r_a, direction):
         """(duration of the extremum, guard value there) when guard i, on its pre-crossing side
         at both ends of the step [a, b] of the flow from xc, crosses zero before its extremum in
@@ -339,12 +387,12 @@ class Simulator:
         check_mass_matrix(model, phase, x, p)
         # pure section guards (identity resets into the same phase) only matter when asked for
         active_all = {g for g, gd in self.guards.items()
-                      if not (gd["next"] == gd["phase"] and g != stop_guard)}
+                      if not (gd["next"] == gd["phase"] and model.family(g) != stop_guard)}
         if max_events is None:
             max_events = 20 * max(stops, 1) + 20
         count = 0
         t = t0
-        disarm = {stop_guard} if stop_guard else set()
+        disarm = {g for g in self.guards if model.family(g) == stop_guard} if stop_guard else set()
         checked = (phase, p)
         for _ in range(max_events):
             if checked[0] != phase or checked[1] is not p:
@@ -381,7 +429,7 @@ class Simulator:
             # leave that surface before it can fire again
             disarm = {name} if nxt == phase else set()
             x, phase = xp, nxt
-            if name == stop_guard:
+            if stop_guard is not None and model.family(name) == stop_guard:
                 count += 1
                 if count >= stops:
                     traj.t_end = t

@@ -30,6 +30,24 @@ class Section:
     model: Model
     name: str
 
+    def check_fixed(self, x, p):
+        """Refuse a crossing the section cannot represent: its fixed velocities (those not in its
+        state) must hold there, as `release` fixes y_dot = 0, which a release while sliding breaks."""
+        x = np.asarray(x, dtype=float).ravel()
+        back = np.asarray(self.to_state(self.from_state(x, p), p)).ravel()
+        names = self.model.desc["phases"][self.phase]["state"]
+        # the velocities only: a fixed position is a symmetry reduction (a translation: the walker's
+        # stance foot, the ParkourBot's foot height) that a crossing elsewhere satisfies as well
+        pd = self.model.desc["phases"][self.phase]
+        fixed = set(self.desc.get("fixed", ())) & {c + "_dot" for c in pd["coordinates"]}
+        bad = [(n, a) for n, a, b in zip(names, x, back) if n in fixed and abs(a - b) > 1e-9 * (1.0 + abs(a))]
+        if bad:
+            others = [s for s, d in self.model.desc["sections"].items()
+                      if d["guard"] == self.guard and s != self.name]
+            raise ModelError(f"section {self.name} fixes {', '.join(n for n, _a in bad)} but the run crosses it with "
+                             + ", ".join(f"{n} = {a:.3g}" for n, a in bad)
+                             + (f": use --section {others[0]}" if others else ""))
+
     def __post_init__(self):
         desc = self.model.desc["sections"].get(self.name)
         if desc is None:
@@ -37,6 +55,8 @@ class Section:
                              f"(valid: {', '.join(self.model.desc['sections'])})")
         self.desc = desc
         self.guard = desc["guard"]
+        # the guard and its copies in derived contact modes (a release while sliding is a release)
+        self.members = frozenset(g for g in self.model.desc["guards"] if self.model.family(g) == self.guard)
         self.phase = desc["phase"]
         self.state_names = desc["state"]
         self.to_state = self.model.f(f"section_{self.name}_to_state")
@@ -195,7 +215,8 @@ def _compiled_events(raw, rows, leaps, stop_guard, guards, names):
         events.append(Event(float(tw[i, 0]), name, phase_names[ph], phase_names[nxt] if nxt >= 0 else None,
                             xm[i, :nx[ph]].copy(), xp[i, :nx[nxt]].copy() if nxt >= 0 else None, pe,
                             float(tw[i, 1])))
-        if completed_guard == stop_guard and outcome == "completed":
+        if completed_guard is not None and guards[completed_guard].get("family", completed_guard) == stop_guard \
+                and outcome == "completed":
             count += 1
     return events
 
@@ -280,6 +301,11 @@ def monodromy(model, section: Section, tr: Trajectory, s0, p_start):
     x = np.array(section.to_state(s0, p_start)).ravel()
     t_prev = 0.0
     for ev in tr.events:
+        if ev.t == t_prev and model.fires_at_entry(ev.guard, ev.x_minus, ev.p):
+            # a mode switch at the phase's first instant: its time does not move with the state
+            J = np.array(model.f(f"reset_{ev.guard}_jac")(ev.x_minus, ev.p)) @ J
+            x = ev.x_plus
+            continue
         flow = phase_flow(model, ev.phase, "rk")
         nx = flow.nx
         xa = np.r_[x, 0.0] if flow.has_work else x

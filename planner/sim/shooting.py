@@ -91,6 +91,13 @@ class Shooting:
                 # flow builds one accumulated function per number of steps) without bound
                 self.nonfinite += 1
                 return np.full(len(z), np.nan), np.full((len(z), len(z)), np.nan)
+            if m.desc["guards"][guard].get("at_entry") == "fire" and m.fires_at_entry(guard, x, p):
+                # a mode switch at the phase's first instant: duration 0, no saltation
+                r[ns + j], J[ns + j, ns + j] = T[j], 1.0
+                x_new = np.array(m.f(f"reset_{guard}")(x, p)).ravel()
+                DR = np.array(m.f(f"reset_{guard}_jac")(x, p))
+                D, mono, x = DR @ D, DR @ mono, x_new
+                continue
             xe, Phi, fe = flow.flow_jac(xa, p, T[j])
             xm, Phi, fe = xe[:nx], Phi[:nx, :nx], fe[:nx]
             Dm = Phi @ D
@@ -153,7 +160,7 @@ def _sequence_of(tr, section):
         seq.append((ev.phase, ev.guard, leap))
         durations.append(ev.t - t_prev)
         t_prev = ev.t
-        if ev.guard == section.guard:
+        if ev.guard in section.members:
             leap += 1
     return seq, durations
 
@@ -353,7 +360,7 @@ def orbit_at(model, section, s, p, period=1, controls=None, sim=None, expected=N
         else:
             stance += dt
         work += ev.work
-        if ev.guard == section.guard:
+        if ev.guard in section.members:
             y = _height(model, ev.next_phase, ev.x_plus, ev.p)
             climbs.append(y - y_prev)
             y_prev = y
@@ -413,6 +420,22 @@ def orbit_summary(orbit: Orbit) -> dict:
             **generic_quantities(orbit)}
 
 
+def _contact_modes(model, orbit):
+    from .contact_modes import mode_label
+    out = []
+    for ph, _d in orbit.durations:
+        if model.desc["phases"][ph]["contacts"]:
+            lab = mode_label(model, ph)
+            if not out or out[-1] != lab:
+                out.append(lab)
+    return out
+
+
+def _touches(model, orbit):
+    from .touches import touch_clearances
+    return touch_clearances(model, orbit.trajectory) if orbit.trajectory is not None else None
+
+
 def orbit_to_dict(model, orbit: Orbit, all_orbits=False) -> dict:
     """The JSON form of an orbit (climb fixed-point --json): with all_orbits, "all_orbits" holds
     the full form of every orbit found (this one first), else "other_orbits" their summaries."""
@@ -431,6 +454,10 @@ def orbit_to_dict(model, orbit: Orbit, all_orbits=False) -> dict:
         "flight_time": orbit.flight_time, "stance_time": orbit.stance_time,
         "work": orbit.work, "efficiency": orbit.efficiency, "energy_change": orbit.energy_change,
         "durations": [[ph, float(d)] for ph, d in orbit.durations],
+        # the contact modes of the period's stances in order (stick, slip+, slip-: issue 16)
+        "contact_modes": _contact_modes(model, orbit),
+        # the smallest gap of each other point that may touch a surface over the period ([touches])
+        "touches": _touches(model, orbit),
         "params": {n: float(v) for n, v in zip(model.param_names, orbit.params)},
         "groups": {n: float(v) for n, v in zip(model.group_names, model.groups(orbit.params))},
         **({"accuracy": orbit.accuracy} if orbit.accuracy is not None else {}),

@@ -1,0 +1,229 @@
+"""Coulomb friction as derived contact modes (issue 16; thesis Sec 7.1.1).
+
+A pin contact that declares `friction = "mu_wall"` gets, in every phase where it is active,
+the three modes of a unilateral contact with Coulomb friction:
+
+- stick: the spec's own phase (both constraints, the thesis's no-slip pin);
+- slip in +t and in -t: the derived phases `<phase>_slip_pos` / `<phase>_slip_neg`, the normal
+  constraint only and the tangential force on the cone's edge against the sliding
+  (lambda_t = -s mu lambda_n; the wall's force on the robot is -lambda, lambda_n < 0 pushes),
+  t = (-n_y, n_x) the contact's tangent;
+- free: the phase the spec's release guard goes to.
+
+The transitions are derived guards whose enabling conditions are the complementarity
+conditions at the instant (Pfeiffer-Glocker): stick -> slip where |lambda_t| reaches mu |lambda_n|
+on the side the sticking force needs; slip -> stick where the tangential velocity v_t returns to
+zero and the sticking forces there lie inside the cone, else the slip reverses, and where neither
+is consistent (Painleve) the run ends with `no_consistent_contact_mode`; every mode keeps the
+spec's release (lambda_n reaching zero). An impact into a frictional contact sticks when the
+sticking impulse lies in the cone, else it slides with the impulse on the cone's edge
+(`sliding` resets); a sticking impulse that would pull ends the run (`impact_impulse_pulls`).
+
+Nothing here depends on the value of mu: mu = inf disables every slip guard (1/mu = 0 is their
+enabling condition) and leaves the thesis's model exactly.
+"""
+from __future__ import annotations
+
+import copy
+
+import sympy as sp
+
+from .spec import Group, Guard, Parameter, Phase, Reset, SpecError, parse_range
+
+SIDES = {1: "pos", -1: "neg"}
+# Painleve's readings (parameter `painleve`): what a sticking contact does where rigid Coulomb
+# contact has two consistent continuations (docs/friction.md)
+PAINLEVE = "painleve"
+READINGS = {0: "stop: the run ends with painleve_paradox where the sticking force reaches the cone and "
+               "sliding has a non-positive normal compliance",
+            1: "keep contact: stick until the force reaches the cone, then leave the wall (flight is the only "
+               "consistent continuation there)",
+            2: "leave: leave the wall as soon as flight is consistent (the free normal acceleration points away)"}
+READINGS_TEXT = ("Painleve reading of a frictional contact: 0 stop with painleve_paradox, 1 keep contact until the "
+                 "cone then leave, 2 leave as soon as flight is consistent (finite mu_wall only)")
+# at_entry of the slip-stop guards: a slip entered from stick starts at v_t = 0 (to rounding), so
+# they arm only once v_t has left zero on the sliding side
+LEAVE_FIRST = "leave_first"
+OUTCOMES = {
+    "no_consistent_contact_mode": "no contact mode is consistent when the slip stops (Painleve: the "
+                                  "sticking force lies outside the cone on the sliding side, or pulls)",
+    "impact_impulse_pulls": "the sticking impulse of an impact would pull the robot into the wall",
+    "painleve_paradox": "the contact force reaches the friction cone where the slip mode's normal compliance "
+                        "n^T A M^-1 A^T (n - s mu t) is not positive (Painleve: the rigid Coulomb model has no "
+                        "unique continuation)",
+}
+
+
+def S(name):
+    return sp.Symbol(name, real=True)
+
+
+def slip_phase_name(phase, side):
+    return f"{phase}_slip_{SIDES[side]}"
+
+
+def contact_symbols(c):
+    """The symbols a frictional contact's derived guards use (bound by modelgen.functions)."""
+    return {"lambda_n": S(f"lambda_{c}_n"), "lambda_t": S(f"lambda_{c}_t"),
+            "stick_n": S(f"lambda_{c}_stick_n"), "stick_t": S(f"lambda_{c}_stick_t"),
+            "v_t": S(f"v_{c}_t"), "W_pos": S(f"delassus_{c}_pos"), "W_neg": S(f"delassus_{c}_neg"), "rev_n": S(f"lambda_{c}_reverse_n"), "rev_a_t": S(f"a_{c}_reverse_t")}
+
+
+def impulse_symbols(reset):
+    return S(f"impulse_{reset}_n"), S(f"impulse_{reset}_t")
+
+
+def frictional_contact(spec, phase):
+    """The frictional contact of a spec phase, or None (one per phase)."""
+    names = [c for c in spec.phases[phase].contacts if spec.contacts[c].friction is not None]
+    if len(names) > 1:
+        raise SpecError(f"{spec.path.name}: phases.{phase}: at most one contact with friction per phase "
+                        f"(has {', '.join(names)})")
+    return names[0] if names else None
+
+
+def release_guard(spec, phase, c):
+    """The spec's release of contact c from phase: to a phase without c, identity reset (or None)."""
+    for gd in spec.guards.values():
+        if gd.phase == phase and gd.outcome is None and c not in spec.phases[gd.next].contacts and \
+                spec.resets[gd.reset].kind == "identity":
+            return gd
+    return None
+
+
+def free_normal_acceleration(k, inv_mu):
+    """The contact point's normal acceleration without contact force (> 0: away from the wall), from the
+    sticking forces: 0 = a_free_n - (G_nn lambda_n + G_nt lambda_t), G = A M^-1 A^T, with G_nn and
+    mu G_nt read off the two slip compliances W_s = G_nn - s mu G_nt (finite mu only)."""
+    g_nn = (k["W_pos"] + k["W_neg"]) / 2
+    mu_g_nt = (k["W_neg"] - k["W_pos"]) / 2
+    return g_nn * k["lambda_n"] + mu_g_nt * k["lambda_t"] * inv_mu
+
+
+def painleve_parameter(spec, contact_name):
+    """The reading parameter a spec with friction gets (READINGS; appended to its parameters)."""
+    if not any(pp.name == PAINLEVE for pp in spec.parameters):
+        mu_param = next((pp for pp in spec.parameters if pp.name == str(spec.contacts[contact_name].friction)), None)
+        spec.parameters.append(Parameter(PAINLEVE, "1", mu_param.dim if mu_param else (), 0.0, READINGS_TEXT, "",
+                                     parse_range("[0, 2]")))
+        if spec.groups:     # a pure number is its own nondimensional group
+            spec.groups.append(Group(PAINLEVE, S(PAINLEVE), PAINLEVE, "Painleve reading of the frictional contact"))
+    return S(PAINLEVE)
+
+
+def expand_friction(spec):
+    """The spec with the derived slip modes and transitions of its frictional contacts."""
+    stick_phases = {ph: c for ph in spec.phases if (c := frictional_contact(spec, ph))}
+    if not stick_phases:
+        return spec
+    reading = painleve_parameter(spec, next(iter(stick_phases.values())))
+    spec.resets.setdefault("identity", Reset("identity", "identity"))
+    new_phases, new_guards, new_resets = {}, {}, {}
+    for ph, c in stick_phases.items():
+        mu = spec.contacts[c].friction
+        k = contact_symbols(c)
+        inv_mu = 1 / mu
+        release = release_guard(spec, ph, c)
+        for s in (1, -1):
+            name = slip_phase_name(ph, s)
+            new = copy.copy(spec.phases[ph])
+            new.name, new.sliding, new.mode_of = name, {c: s}, ph
+            new.description = f"{ph}, contact {c} sliding along {'+' if s > 0 else '-'}t (Coulomb, mu = {mu})"
+            new_phases[name] = new
+            # stick -> slip on side s: s lambda_t reaches mu |lambda_n| (lambda_n < 0 in contact);
+            # a stick mode entered with its force already outside the cone slides at once
+            new_guards[f"{name}_begins"] = Guard(
+                f"{name}_begins", ph, s * k["lambda_t"] * inv_mu + k["lambda_n"], 1, name, "identity", None,
+                f"the sticking force of {c} reaches the friction cone's edge: slip along {'+' if s > 0 else '-'}t",
+                "fire", [inv_mu, k["W_" + SIDES[s]]])
+            # where that compliance is not positive the reading decides (module doc, READINGS)
+            new_guards[f"{name}_painleve"] = Guard(
+                f"{name}_painleve", ph, s * k["lambda_t"] * inv_mu + k["lambda_n"], 1, None, None, "painleve_paradox",
+                OUTCOMES["painleve_paradox"], "fire", [inv_mu, -k["W_" + SIDES[s]], 0.5 - reading])
+            if release is not None:
+                new_guards[f"{name}_painleve_leaves"] = Guard(
+                    f"{name}_painleve_leaves", ph, s * k["lambda_t"] * inv_mu + k["lambda_n"], 1, release.next,
+                    release.reset, None, f"the sticking force of {c} reaches the friction cone's edge where sliding "
+                    "has a non-positive normal compliance: the tip leaves the wall (Painleve reading 1 or 2; flight is "
+                    "the only consistent continuation there)", "fire", [inv_mu, -k["W_" + SIDES[s]], reading - 0.5],
+                    release.family or release.name)
+        if release is not None:
+            # reading 2: leave as soon as flight is consistent, i.e. the normal acceleration the tip would
+            # have without contact force points away from the wall (possible while sticking only above
+            # the Painleve bound mu |W_nt| > W_nn)
+            new_guards[f"{ph}_painleve_flight_consistent"] = Guard(
+                f"{ph}_painleve_flight_consistent", ph, free_normal_acceleration(k, inv_mu), 1, release.next, release.reset,
+                None, f"flight of {c} becomes consistent while it sticks (its free normal acceleration points away "
+                "from the wall): the tip leaves (Painleve reading 2)", "fire", [inv_mu, reading - 1.5],
+                release.family or release.name)
+        for s in (1, -1):
+            name = slip_phase_name(ph, s)
+            # the spec's guards of the stick phase act in the slip modes as well (release, sections)
+            for gname, gd in spec.guards.items():
+                if gd.phase != ph:
+                    continue
+                g2 = copy.copy(gd)
+                g2.name, g2.phase, g2.family = f"{gname}_{name}", name, gd.family or gname
+                if gd.next == ph:
+                    g2.next = name
+                elif gd.outcome is None and c not in spec.phases[gd.next].contacts and \
+                        spec.resets[gd.reset].kind == "identity":
+                    # leaving the wall while sliding: the normal velocity is zero on the exact motion
+                    # but carries the integration's rounding; a sliding impact of that size removes it
+                    # (else a release with a normal velocity of -1e-16 reads as a fall back)
+                    rname = f"{c}_release_slip_{SIDES[s]}"
+                    new_resets[rname] = Reset(rname, "plastic_impact", contact=c, sliding=s)
+                    g2.reset = rname
+                new_guards[g2.name] = g2
+            # the slip stops (v_t back to zero): stick, reverse, or no consistent mode
+            inside = [-k["stick_n"] - k["stick_t"] * inv_mu, -k["stick_n"] + k["stick_t"] * inv_mu]
+            # the reversed slip is consistent when its own normal force pushes and it accelerates
+            # the tip the other way (Pfeiffer-Glocker: checked in that mode, not inferred from stick)
+            reverse = [-k["rev_n"], -s * k["rev_a_t"]]
+            new_guards[f"{name}_sticks"] = Guard(
+                f"{name}_sticks", name, k["v_t"], -s, ph, "identity", None,
+                f"the slip of {c} stops and the sticking force lies inside the cone", LEAVE_FIRST, inside)
+            new_guards[f"{name}_reverses"] = Guard(
+                f"{name}_reverses", name, k["v_t"], -s, slip_phase_name(ph, -s), "identity", None,
+                f"the slip of {c} stops and the sticking force lies beyond the cone: the slip reverses",
+                LEAVE_FIRST, reverse)
+            new_guards[f"{name}_stops_inconsistently"] = Guard(
+                f"{name}_stops_inconsistently", name, k["v_t"], -s, None, None, "no_consistent_contact_mode",
+                OUTCOMES["no_consistent_contact_mode"], LEAVE_FIRST,
+                [-sp.Min(*inside), -sp.Min(*reverse)])
+    # impacts into a frictional stick phase: stick, or slide on the cone's edge
+    for gname, gd in list(spec.guards.items()):
+        c = stick_phases.get(gd.next)
+        if c is None or gd.outcome is not None or gd.phase == gd.next:
+            continue
+        rs = spec.resets[gd.reset]
+        if rs.kind != "plastic_impact" or rs.contact != c:
+            raise SpecError(f"{spec.path.name}: guards.{gname}: a guard into phase {gd.next}, whose contact {c} "
+                            "has friction, must have a plastic_impact reset of that contact")
+        mu = spec.contacts[c].friction
+        lam_n, lam_t = impulse_symbols(rs.name)
+        gd.enabled = list(gd.enabled) + [-lam_n - lam_t / mu, -lam_n + lam_t / mu]
+        for s in (1, -1):
+            rname = f"{rs.name}_slip_{SIDES[s]}"
+            r2 = copy.copy(rs)
+            r2.name, r2.sliding = rname, s
+            new_resets[rname] = r2
+            g2 = copy.copy(gd)
+            g2.name, g2.next, g2.reset, g2.family = f"{gname}_slip_{SIDES[s]}", slip_phase_name(gd.next, s), rname, \
+                gd.family or gname
+            g2.enabled = list(gd.enabled[:-2]) + [s * lam_t / mu + lam_n]
+            g2.description = f"{gd.description or gname}: the sticking impulse lies beyond the cone, the tip slides"
+            new_guards[g2.name] = g2
+        g3 = copy.copy(gd)
+        g3.name, g3.next, g3.reset, g3.outcome = f"{gname}_pulls", None, None, "impact_impulse_pulls"
+        g3.enabled = list(gd.enabled[:-2]) + [lam_n]
+        g3.description = OUTCOMES["impact_impulse_pulls"]
+        new_guards[g3.name] = g3
+    spec.phases.update(new_phases)
+    spec.guards.update(new_guards)
+    spec.resets.update(new_resets)
+    return spec
+
+
+def is_derived_phase(phase: Phase) -> bool:
+    return phase.mode_of is not None
