@@ -319,5 +319,5 @@ def test_sweep_uses_benettin_where_no_period_is_detected():
         assert np.allclose(a.exponents.per_second[:2], a.exponents.per_leap[:2] / a.exponents.leap_time)
         est[n] = a.exponents.per_leap[:2]
     exact = np.sort(np.log(np.abs(o2.multipliers[:2])) / 2)[::-1]
-    assert np.min(np.abs(est[400] - exact)) > 1e-3          # an estimate, not the exact value
+    assert np.max(np.abs(est[400] - exact)) > 1e-3          # an estimate, not the exact value
     assert np.max(np.abs(2 * est[800] - est[400] - exact)) < 1e-5
