@@ -15,20 +15,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..sim.contact_modes import loaded
 from .motor import voltage_function
 
 
-# the DSAC's stance ends at lambda_n = 0 with lambda_t != 0 (and the ParkourBot's drag keeps a
-# tangential force as its leg force vanishes), so |lambda_t / lambda_n| has no bound as the stance
-# ends: the friction a stance needs is taken where the contact is loaded
-LOADED_FRACTION = 0.1
-
-
-def loaded(normal):
-    """Mask of the samples (rows: contacts, columns: samples of one phase) where the pushing normal
-    force -lambda_n is at least LOADED_FRACTION of its peak over the phase."""
-    n = np.atleast_2d(normal)
-    return n >= LOADED_FRACTION * np.max(n, axis=1, keepdims=True)
 
 
 @dataclass(frozen=True)
@@ -155,7 +145,7 @@ def orbit_quantities(model, orbit) -> dict:
         if ff is not None and len(X) > 1:
             lam = np.asarray(ff.map(len(X))(X.T, np.repeat(p[:, None], len(X), axis=1)))
             ln, lt = -lam[0::2], np.abs(lam[1::2])
-            mask = loaded(ln) & (ln > 0)
+            mask = loaded(ln)
             friction.append(float(np.max(lt[mask] / ln[mask])))
         cf = clearance_function(model, phase)
         if cf is not None:

@@ -503,7 +503,7 @@ class GaitNLP:
                 # the order and the sign in which a guard starting at zero leaves it
                 rates = np.asarray(guard_rates(m, phase, gname)(X[:flow.nx, 0], p)).ravel()
                 T_ = Tj
-                r1, r2 = rates[0] * T_ / gs[gname], rates[1] * T_ ** 2 / gs[gname]
+                r1 = rates[0] * T_ / gs[gname]
                 first = next((v for v in vals[1:] if abs(v) > 1e-12 * gs[gname]), 0.0)
                 order = 1 if abs(r1) > 1e-6 else 2
                 dep[gname] = (order, float(np.sign(first)))

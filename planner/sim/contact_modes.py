@@ -11,6 +11,13 @@ import numpy as np
 LOADED_FRACTION = 0.1
 
 
+def loaded(normal):
+    """Mask of the samples (rows: contacts, columns: samples of one phase) where the pushing normal
+    force -lambda_n is positive and at least LOADED_FRACTION of its peak over the phase."""
+    n = np.atleast_2d(normal)
+    return (n > 0) & (n >= LOADED_FRACTION * np.max(n, axis=-1, keepdims=True))
+
+
 def mode_label(model, phase: str) -> str:
     """'free' (no contact), 'stick', 'slip+' / 'slip-' (derived slip modes, along the contact's t)."""
     pd = model.desc["phases"][phase]
@@ -27,9 +34,8 @@ def _friction_ratio(model, seg):
     if f is None or len(seg.x) < 2:
         return None
     lam = np.array([np.array(f(x, seg.p)[1]).ravel() for x in seg.x])
-    ln, lt = -lam[:, 0::2], np.abs(lam[:, 1::2])
-    peak = np.max(ln, axis=0, keepdims=True)
-    mask = (ln > 0) & (ln >= LOADED_FRACTION * peak)
+    ln, lt = -lam[:, 0::2].T, np.abs(lam[:, 1::2].T)
+    mask = loaded(ln)
     return float(np.max(lt[mask] / ln[mask])) if np.any(mask) else None
 
 

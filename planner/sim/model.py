@@ -58,6 +58,11 @@ def in_range(value: float, rng: dict) -> bool:
     return True
 
 
+def _admits_inf(param_desc: dict) -> bool:
+    """Whether a parameter's spec range admits +inf (mu_wall's "[0, inf]": the no-slip pin)."""
+    return bool((param_desc.get("range") or {}).get("infinite"))
+
+
 @dataclass
 class Model:
     name: str
@@ -118,13 +123,13 @@ class Model:
 
     def infinite_params(self):
         """Names of the parameters (and of the groups equal to them) whose range admits +inf."""
-        names = {pd["name"] for pd in self.desc["parameters"] if (pd.get("range") or {}).get("infinite")}
+        names = {pd["name"] for pd in self.desc["parameters"] if _admits_inf(pd)}
         return names | {gd["name"] for gd in self.desc["groups"] if gd.get("solves") in names
                         and gd.get("expr") == gd.get("solves")}
 
     def params_valid(self, p) -> bool:
         """Every parameter finite, or +inf where its range admits it (as the C engine checks)."""
-        inf_ok = [bool((pd.get("range") or {}).get("infinite")) for pd in self.desc["parameters"]]
+        inf_ok = [_admits_inf(pd) for pd in self.desc["parameters"]]
         return all(math.isfinite(v) or (v == math.inf and ok) for v, ok in zip(np.asarray(p, float), inf_ok))
 
     def check_ranges(self, p, via=None):
