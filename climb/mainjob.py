@@ -104,6 +104,31 @@ def friction_lines() -> list:
     return lines
 
 
+def parkourbot_friction_lines() -> list:
+    """The ParkourBot's default gait (Fig 5.6a) under the consistent contact model: lift-off when the
+    foot's normal force vanishes (liftoff_reading = 1, the wall never pulls) and a Coulomb cone of
+    FRICTION_MU at the foot, beside the thesis's lift-off at rest length, as lines."""
+    from climb.planner.sim.accuracy import find_verified_fixed_point
+    from climb.planner.sim.model import load_model
+    from climb.planner.sim.simulate import simulate_leaps
+    m = load_model("parkourbot")
+    lines = [f"\nthe ParkourBot gait (Table 5.1, Fig 5.6a) with its foot on a wall of friction mu = {FRICTION_MU:g} "
+             "(the foot has no slip mode: leaving the cone ends the run):",
+             "  lift-off | max|mu| | climb/leap [mm] | stance [s] | needed mu (loaded stance) | 30 leaps at mu = "
+             f"{FRICTION_MU:g}"]
+    for label, reading in (("rest length (thesis)", 0), ("normal force 0 (consistent)", 1)):
+        p = m.with_params({"liftoff_reading": reading})
+        o = find_verified_fixed_point(m, "touchdown", p)
+        free, _, _ = simulate_leaps(m, "touchdown", p, 1, start=o.points[0])
+        needed = max((st["max_abs_lambda_t_over_lambda_n"] for st in free["stances"]
+                      if st.get("max_abs_lambda_t_over_lambda_n") is not None), default=float("nan"))
+        cone, _, _ = simulate_leaps(m, "touchdown", p, 30, start=o.points[0], friction=FRICTION_MU)
+        ended = ("climbs" if cone["outcome"] is None else
+                 f"{cone['outcome']} after {cone['leaps_completed']} leaps (t = {cone['t_end']:.4f} s)")
+        lines.append(f"  {label} | {o.max_abs_multiplier:.4f} | {o.climb_per_leap * 1e3:+.2f} | {o.stance_time:.4f} | {needed:.3f} | {ended}")
+    return lines
+
+
 # issue 18: the plan's success over a robot a few percent off its spec
 MAIN_JOB_UNCERTAIN = ("k=525±5%", "m=1.54±3%", "c_zeta=1.54±20%", "c_t=1.54±20%")
 
@@ -164,7 +189,7 @@ def main_job(out: str = "climb-out", say=print, log=_stderr):
     say(" | ".join(head))
     for r in rows:
         say(" | ".join(r))
-    for line in friction_lines():
+    for line in friction_lines() + parkourbot_friction_lines():
         say(line)
     for line in known_terrain_plan(out):
         say(line)

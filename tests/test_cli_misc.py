@@ -135,6 +135,43 @@ def test_main_job(tmp_path):
     for f in ("parkourbot_basins.png", "parkourbot_graph.png", "parkourbot_plan_run.png"):
         assert (tmp_path / f).stat().st_size > 20000
     _check_main_job_friction(out)
+    _check_main_job_parkourbot_friction(out)
+
+
+def _check_main_job_parkourbot_friction(out):
+    """issue 16 item 5: the main job prints what the ParkourBot's Fig 5.6a gait becomes on a wall of
+    mu = 0.8. Second method: the CasADi simulator (not the compiled engine) without a cone from the
+    printed gait; the first instant where the foot's |lambda_t / lambda_n| exceeds 0.8 or the wall
+    pulls, found on its recorded stance, is the printed time the run left the cone."""
+    from conftest import model
+    from climb.planner.sim.accuracy import find_verified_fixed_point
+    from climb.planner.sim.poincare import Section, poincare_map
+    m = model("parkourbot")
+    rows = {}
+    for ln in out.splitlines():
+        cells = [c.strip() for c in ln.split("|")]
+        if cells[0].startswith(("rest length (thesis)", "normal force 0 (consistent)")):
+            rows[cells[0]] = cells
+    assert len(rows) == 2, out
+    for label, reading in (("rest length (thesis)", 0), ("normal force 0 (consistent)", 1)):
+        cells = rows[label]
+        when = re.fullmatch(r"left_friction_cone after 0 leaps \(t = ([0-9.]+) s\)", cells[5])
+        assert when, cells
+        p = m.with_params({"liftoff_reading": reading})
+        o = find_verified_fixed_point(m, "touchdown", p)
+        assert abs(o.max_abs_multiplier - float(cells[1])) < 5e-5
+        r = poincare_map(m, Section(m, "touchdown"), o.points[0], p, leaps=1, record=True, engine="casadi")
+        seg = next(s for s in r.trajectory.segments if m.desc["phases"][s.phase]["contacts"])
+        force = m.functions[f"{seg.phase}_contact_force"]
+        ts, xs = np.array(seg.t), np.array(seg.x)
+        lam = np.array([np.array(force(x, p)[1]).ravel()[:2] for x in xs])
+        outside = (lam[:, 0] >= 0) | (np.abs(lam[:, 1]) > 0.8 * -lam[:, 0])
+        k = int(np.argmax(outside))
+        assert outside[k] and k > 0
+        # the recorded samples bracket the exit: the printed time lies between them
+        assert ts[k - 1] - 1e-6 <= float(when.group(1)) <= ts[k] + 1e-6, (ts[k - 1], ts[k], cells)
+        # the stance ends after the exit (the cone is left before lift-off, in the first stance)
+        assert float(when.group(1)) < ts[-1]
 
 
 def _check_main_job_friction(out):
