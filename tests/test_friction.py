@@ -166,17 +166,36 @@ def test_continuation_in_mu_finds_the_smallest_friction_of_a_stable_climb(dsac):
 def test_painleves_readings_match_the_time_stepper_at_mu_10(dsac, reading, stepper, event):
     """mu = 10: where the sticking force reaches the cone the slip mode's compliance is negative.
     Reading 1 keeps contact until the cone and then leaves, reading 2 leaves as soon as flight is
-    consistent; each is named in the events and its gait's climb per leap equals the Moreau-Jean
-    time-stepper's matching reading (an independent method) to the stepper's O(h) error."""
+    consistent; each is named in the events, and leap by leap its climb and release times converge
+    at first order to the Moreau-Jean time-stepper's matching reading (an independent method).
+    Both start from a state of the first flight: a start on the release section at the cone's edge
+    is a contact state, where the stepper's keep-contact reading may stick a step longer (that
+    start alone made a 4.9 mm difference in the first leap)."""
     from climb.planner.sim.simulate import simulate_leaps
     from climb.planner.sim.timestepping import simulate_timestepping
     p = dsac.with_params({"I1": 1e-3, "omega": 10, "mu_wall": 10, "painleve": reading})
     out, tr, sec = simulate_leaps(dsac, "release_sliding", p, 30)
     assert out["outcome"] == "completed" and any(e["guard"] == event for e in out["events"])
-    ys = [e.x_plus[1] for e in tr.events if e.guard in sec.members]
-    ev_climb = np.mean(np.diff(ys)[-10:])
-    run = simulate_timestepping("dsac", {"I1": 1e-3, "omega": 10, "mu_wall": 10}, h=1.25e-4, leaps=30,
-                                reading=stepper, start=out["start"], section="release_sliding")
-    assert len(run.releases) == 30
-    ts_climb = np.mean(run.climb_per_leap[-10:])
-    assert ev_climb == pytest.approx(ts_climb, abs=1e-4)
+    flight = tr.segments[0]
+    assert flight.phase == "flight"
+    k = len(flight.t) // 2
+    t0, x0 = flight.t[k], np.array(flight.x[k])
+    releases = [e for e in tr.events if e.guard in sec.members]
+    ev_climb = np.diff([e.x_plus[1] for e in releases])
+    ev_times = np.array([e.t for e in releases]) - t0
+    worst = []
+    for h in (1.25e-4, 6.25e-5):
+        run = simulate_timestepping("dsac", {"I1": 1e-3, "omega": 10, "mu_wall": 10}, h=h, leaps=30,
+                                    reading=stepper, start=x0)
+        assert run.outcome == "completed" and len(run.releases) == 30
+        # the stepper's first release ends the stance after x0; the event-driven run's releases
+        # after its start are the same stances
+        climb_diff = np.abs(run.climb_per_leap[1:] - ev_climb[:29])
+        time_diff = np.abs(np.array(run.release_times) - ev_times[:30])
+        worst.append((climb_diff.max(), time_diff.max(), np.sqrt(np.mean(climb_diff ** 2)), time_diff.mean()))
+    (c1, t1, rc1, mt1), (c2, t2, rc2, mt2) = worst
+    # within the stepper's resolution at h = 6.25e-5 s: 0.1 mm a leap (climbs of 2-20 mm), 2 steps
+    assert c2 < 1e-4 and t2 < 2 * 6.25e-5, worst
+    # first order: halving h halves the rms climb and the mean release-time differences (the
+    # largest ones depend on where each release falls inside its step)
+    assert 1.4 < rc1 / rc2 < 3.0 and 1.4 < mt1 / mt2 < 3.0, worst
