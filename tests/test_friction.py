@@ -159,6 +159,24 @@ def test_continuation_in_mu_finds_the_smallest_friction_of_a_stable_climb(dsac):
     assert above.max_abs_multiplier < 1 < below.max_abs_multiplier
     lead = max(above.multipliers, key=abs)
     assert abs(lead.imag) > 0.1
+    # the summary `climb continue` prints: one stable range from the Neimark-Sacker value across
+    # both mode changes, and the smallest friction of a stable climb where the climb per leap
+    # changes sign, within a quarter of its bracket of the zero found by shooting (secant steps)
+    (rng,) = [r for r in d["stable_ranges"] if r["period"] == 1]
+    assert rng["from"] == mu_ns and rng["from_bound"] == "neimark_sacker" and rng["to"] >= 1.5
+    (zero,) = rng["climb_changes_sign"]
+    assert zero["climbs_towards"] == "increasing"
+    a, b = zero["bracket"]
+
+    def climb(mu):
+        near = min(pts, key=lambda q: abs(q["value"] - mu))
+        return find_fixed_point(dsac, "release_sliding", _params(dsac, mu),
+                                guesses=[np.array(near["section_point"])]).climb_per_leap
+    ca, cb = climb(a), climb(b)
+    for _ in range(4):
+        c = b - cb * (b - a) / (cb - ca)
+        a, ca, b, cb = b, cb, c, climb(c)
+    assert abs(cb) < 1e-6 and abs(zero["value"] - b) < 0.25 * (zero["bracket"][1] - zero["bracket"][0]), (zero, b)
 
 
 @pytest.mark.parametrize("reading, stepper, event", [(1, "keep_contact", "stance_slip_pos_painleve_leaves"),

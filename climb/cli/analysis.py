@@ -43,6 +43,9 @@ def cmd_continue(args):
         crit = f" ({bf['criticality']})" if bf["criticality"] else ""
         print(f"  {bf['type'].replace('_', ' ')}{crit} of the period-{bf['period']} branch at "
               f"{args.param} = {bf['value']:.8g}: {bf['detail']}")
+    from climb.planner.analysis.stability_ranges import describe
+    for line in describe(args.param, d["stable_ranges"]):
+        print("  " + line)
     for c in d.get("curves", []):
         lam, mu = c["parameters"]
         pts = c["points"]

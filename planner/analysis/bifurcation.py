@@ -20,6 +20,7 @@ from scipy import optimize
 
 from .continuation import BranchPoint, Continuation, _multipliers, branches_to_dict, continue_branch, test_functions
 from .problems import model_problem
+from .stability_ranges import stable_ranges
 from ..sim.model import ModelError, param_value
 from ..sim.poincare import NoOrbit
 from ..sim.progress import Progress
@@ -246,6 +247,7 @@ def continuation_diagram(model, section: str, p, param: str, interval, period=1,
         branches, bifs = continue_branch(pb, z0, lam0, lo, hi, switch=switch and not param2, progress=bar)
         across_mode_changes(model, pb, p, param, lo, hi, branches, bifs, strict_entry, bar)
     d = branches_to_dict(model.name, param, branches, bifs, state_names=pb.section.state_names)
+    d["stable_ranges"] = stable_ranges(d)
     if param2:
         located = [b for b in bifs if b.type in ("period_doubling", "fold") and b.period == period]
         if not located:
