@@ -148,7 +148,7 @@ def test_lifting_no_chart_points_or_only_rootless_ones_gives_nan_rows(dsac):
     that and crashed); points with no release root lift to NaN rows."""
     p = dsac.with_params({"I1": 1e-3, "omega": 8, "A": 1.02, "d_wall": 0.05})
     chart = Chart(dsac, "release")
-    from climb.planner.planning.cellmap import _wrap_rows
+    from climb.planner.planning.chart import _wrap_rows
     assert chart.lift(np.zeros((0, 2)), p).shape == (0, 3)
     nan_rows = np.full((2, 3), np.nan)
     assert np.all(np.isnan(_wrap_rows(chart.section, nan_rows)))

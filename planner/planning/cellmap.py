@@ -1,7 +1,7 @@
 """Basins of attraction by modified simple cell mapping (thesis Sec 3.2.6, Hsu 1987), checked
 against the true map.
 
-A grid over a region of a 1-D or 2-D chart of a Poincare section; each cell's centre is mapped
+A grid over a region of a 1-D, 2-D or 3-D chart of a Poincare section; each cell's centre is mapped
 `maps` times (one batch_map call for the whole grid) and points to the cell of its image. One
 sink cell takes every failure (named outcome) and every image that leaves the grid. Periodic
 groups of the pointer graph are its attracting components (networkx); the basin of a group is
@@ -13,28 +13,27 @@ the true map: iterate from its centre, detect the period q, Newton on P^q (shoot
 multipliers, planner.sim.shooting.find_fixed_point). Groups without a stable orbit are spurious and
 go to the sink; groups that converge to one true attractor are merged into it.
 
-Charts. A section of dimension 1 or 2 is its own chart. A section of dimension 3 whose points
-lie on a 2-D surface (the DSAC release section: lambda_n = 0 in (theta, theta_dot, tau)) is
-charted by two of its coordinates; the third is solved from the section's guard = 0, taking the
-root that crosses the way the guard fires, nearest a reference value (`ref`). The chosen chart
-(kept coordinates, solved coordinate, reference) is part of every result.
+Charts (planner.planning.chart). A section of dimension 1-3 is its own chart. A section whose points
+lie on its guard's surface (the DSAC release section: lambda_n = 0 in (theta, theta_dot, tau); the
+friction section release_sliding: lambda_n = 0 in (theta, theta_dot, y_dot, tau)) is charted by the
+coordinates other than the clock; the clock is solved from the guard = 0, taking the root that
+crosses the way the guard fires, nearest a reference value (`ref`). The chosen chart (kept
+coordinates, solved coordinate, reference, guards) is part of every result.
 """
 from __future__ import annotations
 
-import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
-import casadi as ca
 import networkx as nx
 import numpy as np
 from scipy import ndimage
-from scipy.optimize import elementwise
 
 from ..sim.batch import BatchResult, batch_map
-from ..sim.model import Model, ModelError
-from ..sim.poincare import NoOrbit, Section
+from ..sim.model import ModelError
+from ..sim.poincare import NoOrbit
 from ..sim.shooting import find_fixed_point
+from .chart import Chart
 
 
 # -- grids ------------------------------------------------------------------------------------
@@ -48,8 +47,8 @@ class Grid:
         self.lo = np.asarray(self.lo, float).ravel()
         self.hi = np.asarray(self.hi, float).ravel()
         self.shape = tuple(int(n) for n in self.shape)
-        if not (len(self.lo) == len(self.hi) == len(self.shape)) or len(self.shape) not in (1, 2):
-            raise ModelError(f"a grid needs 1 or 2 dimensions with matching region bounds, got "
+        if not (len(self.lo) == len(self.hi) == len(self.shape)) or len(self.shape) not in (1, 2, 3):
+            raise ModelError(f"a grid needs 1 to 3 dimensions with matching region bounds, got "
                              f"{len(self.shape)} cells counts for {len(self.lo)} bounds")
         if not (np.all(np.isfinite(self.lo)) and np.all(np.isfinite(self.hi)) and np.all(self.hi > self.lo)):
             raise ModelError(f"region bounds must be finite with lo < hi, got {self.lo.tolist()} .. {self.hi.tolist()}")
@@ -88,170 +87,18 @@ class Grid:
 
 
 def parse_grid(text: str, ndim: int):
-    """'30x30' -> (30, 30); '40' -> (40,) for a 1-D chart."""
+    """'30x30' -> (30, 30); '40' -> (40,) for a 1-D chart, (40, 40) for 2-D, (40, 40, 40) for 3-D."""
     try:
         shape = tuple(int(v) for v in str(text).lower().split("x"))
     except ValueError:
         raise ModelError(f"--grid expects cell counts like 30x30, got '{text}'") from None
-    if len(shape) == 1 and ndim == 2:
-        shape = shape * 2
+    if len(shape) == 1 and ndim in (2, 3):
+        shape = shape * ndim
     if len(shape) != ndim:
         raise ModelError(f"--grid '{text}' has {len(shape)} dimensions, the chart has {ndim}")
     if min(shape) < 2 or max(shape) > 2000:
         raise ModelError(f"--grid cell counts must be between 2 and 2000, got '{text}'")
     return shape
-
-
-_GUARD_MAPS: dict = {}     # (model functions, section[, rows]) -> the guard of section points [mapped]
-
-
-# -- charts -------------------------------------------------------------------------------------
-class Chart:
-    """The coordinates a grid lives in: a section of dimension 1-2 itself, or two coordinates
-    of a 3-D section whose points lie on its guard's surface."""
-
-    def __init__(self, model: Model, section: str, keep=None, solve=None, ref=None):
-        self.model = model
-        self.section = Section(model, section)
-        names = self.section.state_names
-        if keep is None and len(names) == 3 and self.section.angle_index is not None:
-            # a 3-D section with the clock: chart by the other two, the clock from the guard
-            keep = [n for i, n in enumerate(names) if i != self.section.angle_index]
-        if keep is None:
-            if len(names) > 2:
-                raise ModelError(f"section {section} of {model.name} has {len(names)} coordinates "
-                                 f"({', '.join(names)}): name two to keep (--chart)")
-            keep = list(names)
-        keep = list(keep)
-        for n in keep:
-            if n not in names:
-                raise ModelError(f"section {section} has no coordinate '{n}' (valid: {', '.join(names)})")
-        rest = [n for n in names if n not in keep]
-        if len(rest) > 1 or len(keep) not in (1, 2):
-            raise ModelError(f"a chart keeps 1 or 2 coordinates of section {section} and solves at most one")
-        if rest and solve is not None and solve != rest[0]:
-            raise ModelError(f"the chart solves '{rest[0]}', not '{solve}'")
-        self.keep = keep
-        self.solve = rest[0] if rest else None
-        self.keep_index = [names.index(n) for n in keep]
-        self.solve_index = names.index(self.solve) if self.solve else None
-        if self.solve is not None:
-            if self.section.angle_index != self.solve_index:
-                raise ModelError(f"the solved coordinate {self.solve} must be the model's clock")
-            self.ref = math.pi if ref is None else float(ref)
-            self.guard = model.f(f"guard_{self.section.guard}")
-            self.direction = model.desc["guards"][self.section.guard]["direction"]
-        else:
-            self.ref = None
-
-    @property
-    def ndim(self):
-        return len(self.keep)
-
-    def describe(self):
-        d = {"name": self.section.name, "chart": self.keep}
-        if self.solve:
-            d.update({"solved": self.solve, "from_guard": self.section.guard, "reference": self.ref})
-        return d
-
-    def project(self, S):
-        S = np.atleast_2d(np.asarray(S, float))
-        return S[:, self.keep_index]
-
-    @property
-    def periodic(self):
-        """(chart column, period) of the kept coordinates the spec declares periodic."""
-        return [(j, P) for j, i in enumerate(self.keep_index) for (k, P) in self.section.periodic if k == i]
-
-    def into(self, C, grid):
-        """Chart points with their periodic coordinates moved by whole periods into
-        [grid.lo, grid.lo + period): a leg a turn on lies in the cell of the same configuration."""
-        C = np.array(np.atleast_2d(C), dtype=float)
-        for j, P in self.periodic:
-            C[:, j] = grid.lo[j] + np.mod(C[:, j] - grid.lo[j], P)
-        return C
-
-    def diff(self, A, B):
-        """A - B in chart coordinates, periodic ones to the nearest difference."""
-        d = np.array(np.asarray(A, float) - np.asarray(B, float))
-        for j, P in self.periodic:
-            d[..., j] = (d[..., j] + P / 2) % P - P / 2
-        return d
-
-    def guard_at(self, S, p):
-        """Guard values at section points (rows of S), one parameter vector p: one CasADi call
-        of guard(to_state(s, p), p), mapped over the rows with p passed once."""
-        S = np.atleast_2d(np.asarray(S, float))
-        if len(S) == 0:
-            return np.zeros(0)
-        p = np.asarray(p, float)
-        key = (id(self.model.functions), self.section.name)
-        f = _GUARD_MAPS.get(key)
-        if f is None:
-            s = ca.SX.sym("s", len(self.section.state_names))
-            ps = ca.SX.sym("p", len(self.model.param_names))
-            f = _GUARD_MAPS[key] = ca.Function("section_guard", [s, ps], [self.guard(self.section.to_state(s, ps), ps)])
-        if len(S) < 4096:
-            return np.array(f(S.T, np.repeat(p[:, None], len(S), axis=1))).ravel()
-        # many rows (the bracketing samples of a whole grid): a map that takes p once, built once per size
-        fm = _GUARD_MAPS.get(key + (len(S),))
-        if fm is None:
-            fm = _GUARD_MAPS[key + (len(S),)] = f.map(f"section_guard_{len(S)}", "serial", len(S), [1], [])
-        return np.array(fm(S.T, p)).ravel()
-
-    def lift(self, C, p, samples=96):
-        """Section points of chart points (rows); NaN rows where the guard has no root.
-
-        The solved coordinate: the guard sampled at `samples` + 1 values over one period around
-        the reference, the sign change that crosses the way the guard fires nearest the
-        reference, refined to 1e-13 by a bracketing root finder (Chandrupatla's method,
-        scipy.optimize.elementwise.find_root), all rows at once."""
-        C = np.atleast_2d(np.asarray(C, float))
-        ns = len(self.section.state_names)
-        S = np.full((len(C), ns), np.nan)
-        S[:, self.keep_index] = C
-        if self.solve is None:
-            return S
-        p = np.asarray(p, float)
-        period = self.section.period
-        taus = self.ref - period / 2 + period * np.arange(samples + 1) / samples
-        pts = np.repeat(S, len(taus), axis=0)
-        pts[:, self.solve_index] = np.tile(taus, len(C))
-        G = self.guard_at(pts, p).reshape(len(C), len(taus))
-        # the bracket of each row: a sign change the way the guard fires, nearest the reference
-        cross = (np.sign(G[:, 1:]) * np.sign(G[:, :-1]) < 0) & (self.direction * (G[:, 1:] - G[:, :-1]) > 0)
-        dist = np.abs(0.5 * (taus[1:] + taus[:-1]) - self.ref)
-        score = np.where(cross, dist[None, :], np.inf)
-        k = np.argmin(score, axis=1)
-        rows = np.nonzero(np.isfinite(score[np.arange(len(C)), k]))[0]
-        if len(rows):
-            k = k[rows]
-            base = S[rows]
-
-            def g(t, i):
-                pts_i = base[i.astype(int)].copy()
-                pts_i[..., self.solve_index] = t
-                return self.guard_at(pts_i.reshape(-1, ns), p).reshape(np.shape(t))
-
-            res = elementwise.find_root(g, (taus[k], taus[k + 1]), args=(np.arange(len(rows), dtype=float),),
-                                        tolerances={"xatol": 1e-13, "xrtol": 4 * np.finfo(float).eps})
-            S[rows, self.solve_index] = np.where(res.success, res.x, np.nan)
-        return _wrap_rows(self.section, S)
-
-    def default_region(self, p):
-        box = self.model.functions.get(f"section_{self.section.name}_search_box")
-        if box is None:
-            raise ModelError(f"section {self.section.name} has no search box: give --region")
-        lo, hi = (np.array(v).ravel() for v in box(p))
-        return lo[self.keep_index], hi[self.keep_index]
-
-
-def _wrap_rows(section, S):
-    out = S.copy()
-    ok = np.all(np.isfinite(S), axis=1)
-    if np.any(ok):          # (an empty selection would not broadcast: a chart point set may be empty)
-        out[ok] = np.array([section.wrap(s) for s in S[ok]])
-    return out
 
 
 # -- cell mapping -------------------------------------------------------------------------------

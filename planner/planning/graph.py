@@ -36,6 +36,11 @@ def fmt(v: float) -> str:
     return f"{v:.6g}"
 
 
+def same_value(a: float, b: float) -> bool:
+    """Two parameter values of a graph are the same node's (to 1e-9 relative; inf equals inf)."""
+    return a == b or abs(a - b) <= 1e-9 * max(1, abs(b))
+
+
 def node_id(cname, cval, tname, tval):
     return f"{cname}={fmt(cval)},{tname}={fmt(tval)}"
 
@@ -167,7 +172,7 @@ class TransitionGraph:
 
     def find(self, cval, tval) -> Node:
         for n in self.nodes:
-            if abs(n.controller - cval) <= 1e-9 * max(1, abs(cval)) and abs(n.terrain - tval) <= 1e-9 * max(1, abs(tval)):
+            if same_value(n.controller, cval) and same_value(n.terrain, tval):
                 return n
         raise ModelError(f"node {node_id(self.controller, cval, self.terrain, tval)} is not in the graph: "
                          f"{self.controller} in {{{', '.join(fmt(v) for v in self.controllers)}}}, "
@@ -249,8 +254,9 @@ def build_graph(model: Model, section: str, controller, terrain, settings=None, 
             raise ModelError(f"unknown {what} parameter '{name}' for model {model.name} (valid: {', '.join(valid)})")
     if cname == tname:
         raise ModelError("the controller and the terrain must be different parameters")
-    cvals = [parse_value(cname, v) for v in cvals]
-    tvals = [parse_value(tname, v) for v in tvals]
+    infinite = model.infinite_params()           # a friction coefficient's inf: the no-slip pin
+    cvals = [parse_value(cname, v, allow_inf=cname in infinite) for v in cvals]
+    tvals = [parse_value(tname, v, allow_inf=tname in infinite) for v in tvals]
     for what, vals in (("controller", cvals), ("terrain", tvals)):
         if len(set(vals)) != len(vals) or not vals:
             raise ModelError(f"the {what} values must be distinct and at least one, got {vals}")

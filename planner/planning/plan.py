@@ -76,7 +76,7 @@ def parse_node(tg: TransitionGraph, text: str):
         if k not in (tg.controller, tg.terrain):
             raise ModelError(f"unknown name '{k}' in node '{text}' (the graph's controller is {tg.controller}, "
                              f"its terrain {tg.terrain})")
-        vals[k] = parse_value(k, v)
+        vals[k] = parse_value(k, v, allow_inf=k in tg.model.infinite_params())
     if tg.controller not in vals or tg.terrain not in vals:
         missing = tg.controller if tg.controller not in vals else tg.terrain
         raise ModelError(f"node '{text}' needs a value for {missing}")
@@ -518,10 +518,12 @@ def graph_from_options(model: str, controller: str, terrain: str, settings=None,
     chart 'C1,C2' (the coordinates kept), grid 'NxM' (default 30 cells each), region 'LO:HI,...';
     models: further folders of derived models (planner.sim.model.resolve_model)."""
     m = load_model(model, models=models)
-    section = section_name(m, section)
+    controller, terrain = parse_name_values(controller, "controller"), parse_name_values(terrain, "terrain")
+    # a finite friction coefficient (set, or among the controller or terrain values) releases while
+    # sliding: the section's sliding sibling (release -> release_sliding, charted in 3-D)
+    section = section_name(m, section, p=m.with_params(dict(settings or {})), varies=(controller[0], terrain[0]))
     keep = [k.strip() for k in chart.split(",")] if chart else None
     ch = Chart(m, section, keep=keep, ref=chart_ref)
-    controller, terrain = parse_name_values(controller, "controller"), parse_name_values(terrain, "terrain")
     valid = m.param_names + [g for g in m.group_names if g not in m.param_names]
     for what, (name, _vals) in (("controller", controller), ("terrain", terrain)):
         if name not in valid:
