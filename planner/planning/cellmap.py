@@ -243,6 +243,16 @@ def detect_period(chart, orbit_pts, tol, max_period=8):
     return None
 
 
+def minimal_period(section, pts, rtol=1e-7):
+    """The least d dividing len(pts) with the orbit's points repeating every d (to rtol)."""
+    q = len(pts)
+    scale = rtol * (1.0 + float(np.max(np.abs(pts))))
+    for d in range(1, q):
+        if q % d == 0 and all(np.max(np.abs(section.diff(pts[i], pts[(i + d) % q]))) <= scale for i in range(q)):
+            return d
+    return q
+
+
 def group_paths(items, iterations=60, strict_entry=True):
     """True-map iterates from the first cell of every group of each (chart, p, cm): one batch_map
     call per iteration for all of them; a list of (groups, iterations+1, ns) arrays."""
@@ -294,13 +304,19 @@ def check_groups(chart: Chart, p, cm: CellMap, iterations=60, strict_entry=True,
         try:
             orb = find_fixed_point(model, chart.section.name, p, period=q, guesses=[tr[-1]], warmup=0,
                                    strict_entry=strict_entry)
+            d = minimal_period(chart.section, np.array(orb.points))
+            if d < orb.period:
+                # a period-q search that converged onto an orbit of period d | q (e.g. a period-1 gait
+                # whose multipliers turn by about pi a leap looks like period 2 after 60 leaps)
+                orb = find_fixed_point(model, chart.section.name, p, period=d, guesses=[orb.points[0]], warmup=0,
+                                       strict_entry=strict_entry)
         except NoOrbit as exc:
             spurious.append(k)
             notes[k] = f"no period-{q} orbit near the group: {exc}"
             continue
         if not orb.stable:
             spurious.append(k)
-            notes[k] = f"the period-{q} orbit is unstable (max |multiplier| {orb.max_abs_multiplier:.3f})"
+            notes[k] = f"the period-{orb.period} orbit is unstable (max |multiplier| {orb.max_abs_multiplier:.3f})"
             continue
         pts = np.array(orb.points)
         cp = chart.into(chart.project(pts), grid)
