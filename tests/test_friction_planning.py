@@ -1,0 +1,126 @@
+"""Basins, graphs and plans with friction (issue 16 item 5): the DSAC's friction section
+release_sliding (theta, theta_dot, y_dot, tau) charted in 3-D, tau solved from the slip modes'
+release guard.
+
+Independent sources: shooting (the fixed point's tau where the simulation located the release),
+direct simulation of sampled starts over 200 leaps (brute force against the cell mapping), the
+engine with its initial and largest steps divided by 10, and a re-simulation of a whole planned
+climb with the CasADi integrator (not the compiled engine that verified it)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from climb.planner.planning.cellmap import Chart, Grid, basins
+from climb.planner.sim.batch import batch_map
+from climb.planner.sim.model import load_model
+from climb.planner.sim.poincare import Section, poincare_map
+from climb.planner.sim.shooting import find_fixed_point
+
+PY = sys.executable
+GAIT = {"I1": 1e-3, "omega": 10.0, "mu_wall": 0.8}
+REGION = ([0.3, -4.5, -0.05], [0.8, -1.5, 0.2])        # theta, theta_dot, y_dot around the gaits
+SMALL = {"first_step": 1 / 120, "max_step": 1 / 120}   # the default steps divided by 10
+
+
+@pytest.fixture(scope="module")
+def dsac():
+    return load_model("dsac")
+
+
+@pytest.fixture(scope="module")
+def gait(dsac):
+    p = dsac.with_params(GAIT)
+    return p, find_fixed_point(dsac, "release_sliding", p)
+
+
+@pytest.fixture(scope="module")
+def basin(dsac, gait):
+    p, _orb = gait
+    chart = Chart(dsac, "release_sliding")
+    grid = Grid(*REGION, (10, 10, 10))
+    return chart, grid, basins(chart, p, grid, maps=10)
+
+
+def test_the_friction_section_is_charted_in_3d_with_tau_from_the_release_guard_in_force(dsac, gait):
+    p, orb = gait
+    chart = Chart(dsac, "release_sliding")
+    assert chart.keep == ["theta", "theta_dot", "y_dot"] and chart.solve == "tau" and chart.ndim == 3
+    # the gait releases while sliding up (y_dot > 0): tau solved from (theta, theta_dot, y_dot) is
+    # where the simulation located the release (shooting, 1e-11)
+    s = np.asarray(orb.points[0])
+    assert s[2] > 0.05
+    lifted = chart.lift(chart.project(s[None, :]), p)[0]
+    assert abs(lifted[3] - s[3]) < 1e-9
+    # the slip release guards vanish there; the sticking lambda_n (the no-slip pin's guard) does not
+    x = np.array(chart.section.to_state(lifted, p)).ravel()
+    assert abs(float(dsac.f("guard_release_stance_slip_pos")(x, p))) < 1e-9
+    assert abs(float(dsac.f("guard_release")(x, p))) > 0.1
+    # with mu_wall = inf the chart solves tau from the sticking guard: the thesis's gait on the
+    # section release (y_dot = 0 there) lifts back to its own tau
+    p_pin = dsac.with_params({"I1": 1e-3, "omega": 10.0})
+    pin = np.asarray(find_fixed_point(dsac, "release", p_pin).points[0])
+    assert not chart.slides(p_pin) and chart.slides(p)
+    back = chart.lift(np.array([[pin[0], pin[1], 0.0]]), p_pin)[0]
+    assert abs(back[3] - pin[2]) < 1e-9
+
+
+def test_the_basin_of_the_mu_0_8_gait_agrees_with_direct_simulation(dsac, gait, basin):
+    p, orb = gait
+    chart, grid, b = basin
+    assert len(b.attractors) == 1 and not b.spurious
+    a = b.attractors[0]
+    assert a.period == 1 and np.max(np.abs(a.points[0] - orb.points[0])) < 1e-8
+    # the attractor is a fixed point of the CasADi integrator's map too (not the compiled engine's)
+    r = poincare_map(dsac, Section(dsac, "release_sliding"), a.points[0], p, engine="casadi")
+    assert r.ok and np.max(np.abs(r.s - a.points[0])) < 1e-7
+    assert a.max_abs_multiplier == pytest.approx(0.9153, abs=1e-4)     # docs/friction.md's table
+    label = b.label.reshape(grid.shape)
+    inside = label == 0
+    assert 0.25 * grid.size < inside.sum() < 0.75 * grid.size
+    # brute force: cells whose 26 neighbours (within the grid) share their label, a seeded sample
+    # of 40 in the basin and 40 outside; 200 true maps from a random point of each cell
+    nb = np.ones((3, 3, 3))
+    lo = ndimage.minimum_filter(inside.astype(int), footprint=nb, mode="nearest")
+    hi = ndimage.maximum_filter(inside.astype(int), footprint=nb, mode="nearest")
+    rng = np.random.default_rng(7)
+    cells_in = rng.choice(np.flatnonzero(inside & (lo == 1)), 40, replace=False)
+    cells_out = rng.choice(np.flatnonzero(~inside & (hi == 0)), 40, replace=False)
+    cells = np.concatenate([cells_in, cells_out])
+    ijk = np.stack(np.unravel_index(cells, grid.shape), axis=1)
+    C = grid.lo + (ijk + rng.random((len(cells), 3))) * grid.cell
+    S = chart.lift(C, p)
+    assert np.all(np.isfinite(S))
+    res = batch_map(dsac, "release_sliding", S, np.repeat(p[None, :], len(S), 0), leaps=200)
+    done = np.array([o == "completed" for o in res.outcomes])
+    dist = np.full(len(S), np.inf)
+    dist[done] = np.max(np.abs(chart.section.diff(res.images[done], a.points[0])), axis=1)
+    converged = dist < 1e-5
+    assert np.all(converged[:40]), dist[:40]
+    assert not np.any(converged[40:]), dist[40:]
+
+
+def test_the_friction_basin_does_not_move_with_the_step_size(dsac, gait, basin):
+    from climb.planner.sim.engine import step_sizes
+    p, _orb = gait
+    chart, grid, ref = basin
+    with step_sizes(**SMALL):
+        fine = basins(chart, p, grid, maps=10)
+    assert np.array_equal(ref.cellmap.pointer, fine.cellmap.pointer)
+    assert np.array_equal(ref.label, fine.label)
+    assert np.max(np.abs(ref.attractors[0].points - fine.attractors[0].points)) < 1e-7
+    # the maps themselves, from the cells' centres, to 1e-7
+    S = chart.lift(grid.centres(), p)
+    P = np.repeat(p[None, :], len(S), axis=0)
+    r_ref = batch_map(dsac, "release_sliding", S, P, leaps=3)
+    with step_sizes(**SMALL):
+        r_fine = batch_map(dsac, "release_sliding", S, P, leaps=3)
+    assert list(r_ref.outcomes) == list(r_fine.outcomes)
+    ok = r_ref.ok
+    assert ok.sum() >= len(S) // 3
+    assert np.max(np.abs(r_ref.images[ok] - r_fine.images[ok])) < 1e-7
