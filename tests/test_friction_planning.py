@@ -124,3 +124,68 @@ def test_the_friction_basin_does_not_move_with_the_step_size(dsac, gait, basin):
     ok = r_ref.ok
     assert ok.sum() >= len(S) // 3
     assert np.max(np.abs(r_ref.images[ok] - r_fine.images[ok])) < 1e-7
+
+
+def climb(*args):
+    r = subprocess.run([PY, "-m", "climb.cli", *args], capture_output=True, text=True, timeout=600)
+    return r.returncode, r.stdout, r.stderr
+
+
+GRAPH = ["graph", "dsac", "--controller", "omega=10,12.5", "--terrain", "mu_wall=0.8,1.5", "--set", "I1=1e-3"]
+
+
+def test_graph_and_plan_over_a_wall_whose_friction_changes(dsac, tmp_path):
+    g = tmp_path / "friction.json"
+    rc, out, err = climb(*GRAPH, "--grid", "8", "--region", "0.3:0.8,-4.5:-1.5,-0.05:0.2", "--maps", "10",
+                         "--check", "simulation", "--out", str(g), "--json")
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["section"]["name"] == "release_sliding" and d["section"]["chart"] == ["theta", "theta_dot", "y_dot"]
+    assert d["grid"]["shape"] == [8, 8, 8]
+    gaits = {n["id"]: n["gait"] for n in d["nodes"]}
+    assert all(gaits.values())
+    # docs/friction.md's table (benchmarks/friction_table.py, from one start): omega = 10
+    assert gaits["omega=10,mu_wall=0.8"]["climb_per_leap"] == pytest.approx(0.011114, abs=2e-6)
+    assert gaits["omega=10,mu_wall=1.5"]["climb_per_leap"] == pytest.approx(0.005647, abs=2e-6)
+    rc, out, err = climb("plan", "dsac", "--graph", str(g), "--from", "omega=10,mu_wall=1.5",
+                         "--terrain-sequence", "planner/terrains/dsac_friction.toml", "--json")
+    assert rc == 0, err
+    pl = json.loads(out)
+    assert pl["found"] and pl["verified"] and pl["simulation"]["outcome"] == "completed"
+    assert pl["simulation"]["height_gained"] >= 0.9
+    assert {s["kind"] for s in pl["switches"]} >= {"passive"}
+    # the whole climb again, leap by leap with the CasADi integrator (the verification ran the
+    # compiled engine): the same section points and heights, and every leap ran with the wall
+    # friction of the segment its start lies in
+    rec = pl["replay"]
+    section = Section(dsac, rec["section"])
+    nodes = {k: np.asarray(v, float) for k, v in rec["nodes"].items()}
+    segs = rec["terrain"]["segments"]
+    s, h = np.asarray(rec["start"]["point"], float), rec["start"]["height"]
+    mu = dsac.param_index("mu_wall")
+    seen = set()
+    for leap in rec["leaps"]:
+        p = nodes[leap["node"]]
+        seg = [sg for sg in segs if sg["from"] <= h < sg["to"]][0]
+        assert p[mu] == seg["value"]
+        seen.add(seg["value"])
+        r = poincare_map(dsac, section, s, p, engine="casadi", record=True)
+        assert r.ok, r.outcome
+        last = r.trajectory.events[-1]
+        x0 = np.array(section.to_state(s, p)).ravel()
+        h += (np.array(dsac.f(f"{last.next_phase}_base")(last.x_plus, p)).ravel()[1]
+              - np.array(dsac.f(f"{section.phase}_base")(x0, p)).ravel()[1])
+        s = r.s
+        assert np.max(np.abs(section.diff(s, leap["point"]))) < 1e-6 and abs(h - leap["height"]) < 1e-6
+    assert seen == {0.8, 1.5} and h >= 0.9
+
+
+def test_friction_graph_options_are_one_clear_line():
+    rc, out, err = climb(*GRAPH, "--chart", "theta,theta_dot")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "solves at most one" in err and "y_dot" in err
+    rc, out, err = climb(*GRAPH, "--grid", "8x8")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "the chart has 3" in err
+    rc, out, err = climb(*GRAPH, "--region", "0:1,-12:0")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "needs 3 ranges" in err
+    rc, out, err = climb(*GRAPH[:6], "mu_wall=0.8,nan")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "mu_wall" in err

@@ -37,8 +37,12 @@ def cmd_graph(args):
         return
     st = d["stats"]
     sec = d["section"]
+    guard = sec.get("from_guard")
+    if sec.get("sliding_guards"):         # planner.planning.chart: the slip modes' release where mu is finite
+        sg = sec["sliding_guards"]
+        guard = f"{sg['positive']} / {sg['negative']} ({guard} where {sg['friction']} = inf)"
     sec_text = f"{sec['name']} in ({', '.join(sec['chart'])})" + (
-        f", {sec['solved']} from guard {sec['from_guard']} = 0 nearest {sec['reference']:.4g}" if sec.get("solved") else "")
+        f", {sec['solved']} from guard {guard} = 0 nearest {sec['reference']:.4g}" if sec.get("solved") else "")
     print(f"{tg.model.desc['title']}: {len(tg.nodes)} nodes ({st['nodes_with_gait']} with a gait), "
           f"{tg.G.number_of_edges()} edges; section {sec_text}; grid {'x'.join(map(str, d['grid']['shape']))} "
           f"({tg.maps} maps a cell, erosion {tg.erosion}); {st['maps']} maps in {st['seconds']:.1f} s "

@@ -41,17 +41,27 @@ def plot_basins(tg, path, nodes=None):
             ax = axes[i, j]
             n = by[(c, t)]
             img = n.basin(eroded=False).astype(int) + n.basin().astype(int)
-            if g.ndim == 2:
+            a = n.attractor
+            if g.ndim == 3:
+                # a 3-D chart (the friction section): the layer of the third coordinate holding the
+                # attractor's first point (the middle layer without a gait)
+                layer = g.shape[2] // 2
+                if a is not None:
+                    layer = int(np.clip((a["chart_points"][0][2] - g.lo[2]) // g.cell[2], 0, g.shape[2] - 1))
+                img = img[:, :, layer]
+                z = g.lo[2] + (layer + 0.5) * g.cell[2]
+                ax.text(0.02, 0.97, f"{tg.chart.keep[2]} = {z:.3g}", transform=ax.transAxes, ha="left", va="top",
+                        fontsize=6, color="0.25")
+            if g.ndim >= 2:
                 ax.imshow(img.T, origin="lower", extent=[g.lo[0], g.hi[0], g.lo[1], g.hi[1]], aspect="auto",
                           cmap=BASIN_COLORS, vmin=0, vmax=2, interpolation="nearest")
             else:
                 ax.imshow(img[None, :], origin="lower", extent=[g.lo[0], g.hi[0], 0, 1], aspect="auto",
                           cmap=BASIN_COLORS, vmin=0, vmax=2, interpolation="nearest")
                 ax.set_yticks([])
-            a = n.attractor
             if a is not None:
                 cp = np.asarray(a["chart_points"])
-                ys = cp[:, 1] if g.ndim == 2 else np.full(len(cp), 0.5)
+                ys = cp[:, 1] if g.ndim >= 2 else np.full(len(cp), 0.5)
                 ax.plot(cp[:, 0], ys, "o", color="#d62728", ms=4, mec="k", mew=0.5)
             else:
                 ax.text(0.5, 0.5, "no gait", transform=ax.transAxes, ha="center", va="center", fontsize=7,
@@ -60,14 +70,15 @@ def plot_basins(tg, path, nodes=None):
             if i == 0:
                 ax.set_title(f"{tg.controller} = {_val(tg, tg.controller, c)}", fontsize=8)
             if j == 0:
-                ax.set_ylabel(f"{tg.terrain} = {_val(tg, tg.terrain, t)}\n" + (tg.chart.keep[1] if g.ndim == 2 else ""), fontsize=8)
+                ax.set_ylabel(f"{tg.terrain} = {_val(tg, tg.terrain, t)}\n" + (tg.chart.keep[1] if g.ndim >= 2 else ""), fontsize=8)
             if i == len(terr) - 1:
                 ax.set_xlabel(tg.chart.keep[0], fontsize=8)
     handles = [Patch(color=BASIN_COLORS(1), label="basin"), Patch(color=BASIN_COLORS(2), label=f"eroded (r = {tg.erosion})"),
                Line2D([], [], marker="o", ls="", color="#d62728", mec="k", label="attractor")]
     fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8, frameon=False)
     fig.suptitle(f"{tg.model.desc['title']}: basins on section {tg.chart.section.name} "
-                 f"({g.shape[0]}{'x' + str(g.shape[1]) if g.ndim == 2 else ''} cells, {tg.maps} maps a cell)", fontsize=9)
+                 f"({'x'.join(map(str, g.shape))} cells, {tg.maps} maps a cell"
+                 + (f"; the layer of {tg.chart.keep[2]} through each attractor" if g.ndim == 3 else "") + ")", fontsize=9)
     fig.savefig(path)
     plt.close(fig)
     return path

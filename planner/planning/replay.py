@@ -85,8 +85,9 @@ def replay_plan(model: Model, data: dict, max_leaps=None, progress=None) -> Repl
             raise _bad(f"its parameters ({', '.join(rec['parameters'])}) are not those of model {model.name}")
         section = Section(model, rec["section"])
         nodes = {k: np.asarray(v, dtype=float) for k, v in rec["nodes"].items()}
-        if any(v.shape != (len(model.param_names),) or not np.all(np.isfinite(v)) for v in nodes.values()):
-            raise _bad("a node's parameters are not finite numbers, one per model parameter")
+        # finite, or inf where the range admits it (a friction coefficient's no-slip pin)
+        if any(v.shape != (len(model.param_names),) or not model.params_valid(v) for v in nodes.values()):
+            raise _bad("a node's parameters are not finite numbers (or inf where allowed), one per model parameter")
         coord = rec["coordinate"]
         s = np.asarray(rec["start"]["point"], dtype=float)
         h = float(rec["start"]["height"])
