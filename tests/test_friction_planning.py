@@ -147,13 +147,15 @@ def test_graph_and_plan_over_a_wall_whose_friction_changes(dsac, tmp_path):
     # docs/friction.md's table (benchmarks/friction_table.py, from one start): omega = 10
     assert gaits["omega=10,mu_wall=0.8"]["climb_per_leap"] == pytest.approx(0.011114, abs=2e-6)
     assert gaits["omega=10,mu_wall=1.5"]["climb_per_leap"] == pytest.approx(0.005647, abs=2e-6)
-    rc, out, err = climb("plan", "dsac", "--graph", str(g), "--from", "omega=10,mu_wall=1.5",
-                         "--terrain-sequence", "planner/terrains/dsac_friction.toml", "--json")
+    rc, out, err = climb("plan", "dsac", "--graph", str(g), "--from", "omega=10,mu_wall=1.5", "--to",
+                         "omega=12.5,mu_wall=1.5", "--terrain-sequence", "planner/terrains/dsac_friction.toml", "--json")
     assert rc == 0, err
     pl = json.loads(out)
     assert pl["found"] and pl["verified"] and pl["simulation"]["outcome"] == "completed"
-    assert pl["simulation"]["height_gained"] >= 0.9
-    assert {s["kind"] for s in pl["switches"]} >= {"passive"}
+    assert pl["simulation"]["height_gained"] >= 1.8
+    # into the slippery stretch and out of it at its ends (0.6 and 1.2 m): passive switches
+    passive = [s for s in pl["switches"] if s["kind"] == "passive"]
+    assert [round(s["at_height"], 9) for s in passive] == [0.6, 1.2]
     # the whole climb again, leap by leap with the CasADi integrator (the verification ran the
     # compiled engine): the same section points and heights, and every leap ran with the wall
     # friction of the segment its start lies in
@@ -177,7 +179,7 @@ def test_graph_and_plan_over_a_wall_whose_friction_changes(dsac, tmp_path):
               - np.array(dsac.f(f"{section.phase}_base")(x0, p)).ravel()[1])
         s = r.s
         assert np.max(np.abs(section.diff(s, leap["point"]))) < 1e-6 and abs(h - leap["height"]) < 1e-6
-    assert seen == {0.8, 1.5} and h >= 0.9
+    assert seen == {0.8, 1.5} and h >= 1.8
 
 
 def test_friction_graph_options_are_one_clear_line():

@@ -78,7 +78,7 @@ def plot_basins(tg, path, nodes=None):
     fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8, frameon=False)
     fig.suptitle(f"{tg.model.desc['title']}: basins on section {tg.chart.section.name} "
                  f"({'x'.join(map(str, g.shape))} cells, {tg.maps} maps a cell"
-                 + (f"; the layer of {tg.chart.keep[2]} through each attractor" if g.ndim == 3 else "") + ")", fontsize=9)
+                 + (f";\nin the layer of {tg.chart.keep[2]} through each attractor" if g.ndim == 3 else "") + ")", fontsize=9)
     fig.savefig(path)
     plt.close(fig)
     return path
