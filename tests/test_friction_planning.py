@@ -107,8 +107,12 @@ def test_the_basin_of_the_mu_0_8_gait_agrees_with_direct_simulation(dsac, gait, 
 
 def test_the_friction_basin_does_not_move_with_the_step_size(dsac, gait, basin):
     from climb.planner.sim.engine import step_sizes
-    p, _orb = gait
+    p, orb = gait
     chart, grid, ref = basin
+    # first the gait's own leap (the basin needs it): the flight leaves the wall with a_n = 0
+    with step_sizes(**SMALL):
+        one = batch_map(dsac, "release_sliding", np.asarray(orb.points[0])[None, :], p, leaps=1)
+    assert one.outcomes[0] == "completed", f"the gait's leap with the steps / 10: {one.outcomes[0]}"
     with step_sizes(**SMALL):
         fine = basins(chart, p, grid, maps=10)
     assert np.array_equal(ref.cellmap.pointer, fine.cellmap.pointer)
