@@ -28,9 +28,11 @@ import copy
 
 import sympy as sp
 
+from . import impact_law as law
 from .spec import Group, Guard, Parameter, Phase, Reset, SpecError, parse_range
 
 SIDES = {1: "pos", -1: "neg"}
+BOUNCES = "_bounces_"       # in the names of the bounce copies of an impact guard
 # Painleve's readings (parameter `painleve`): what a sticking contact does where rigid Coulomb
 # contact has two consistent continuations (docs/friction.md)
 PAINLEVE = "painleve"
@@ -71,6 +73,74 @@ def contact_symbols(c):
 
 def impulse_symbols(reset):
     return S(f"impulse_{reset}_n"), S(f"impulse_{reset}_t")
+
+
+def impact_symbols(reset):
+    """G = A M^-1 A^T in the impact's (n, t) frame and the approach velocity (bound by modelgen.functions)."""
+    return tuple(S(f"impact_{reset}_{k}") for k in ("G_nn", "G_nt", "G_tt", "v_n", "v_t"))
+
+
+def impact_copies(spec, gname, gd, rs, new_resets):
+    """The guard copies of an impact into a frictional contact, one per outcome of the impulse process
+    (modelgen.impact_law): the spec's guard sticks (the no-slip impulse: the slip stopped during the
+    compression and stuck), `<guard>_slip_<s>` slides through, `<guard>_slip_<s>_reverses` stops and
+    reverses (Routh), `<guard>_pulls` is the outcome at mu = inf where sticking would pull; with a
+    restitution coefficient e > 0 and an approach speed above the bounce threshold the impact bounces,
+    `<guard>_bounces_<branch>[_<s>]`, back into the guard's own phase (Poisson's law)."""
+    cm = spec.contacts[rs.contact]
+    im = 1 / cm.friction
+    a, b, c, vn, vt = impact_symbols(rs.name)
+    sgn = sp.sign(vt)
+    base = list(gd.enabled)
+    plastic, bounce = [], None
+    if cm.restitution is not None:
+        e, vmin = cm.restitution, cm.bounce_threshold if cm.bounce_threshold is not None else 0
+        # bounce only above the threshold (ODE's bounce_vel: the approach speed), else plastic
+        plastic, bounce = [sp.Max(sp.Rational(1, 2) - sp.sign(e), vn + vmin)], [e, -vn - vmin]
+    out = {}
+    desc = gd.description or gname
+
+    def copy_of(name, next_phase, reset, enabled, text, outcome=None):
+        g2 = copy.copy(gd)
+        g2.name, g2.next, g2.reset, g2.outcome, g2.family = name, next_phase, reset, outcome, gd.family or gname
+        g2.enabled, g2.description = base + enabled, text
+        out[name] = g2
+
+    def process_reset(branch, s, e):
+        tag = f"{branch}_{SIDES[s]}" if s else branch
+        rname = f"{rs.name}_{tag}" + ("_bounce" if e != 0 else "")
+        r2 = copy.copy(rs)
+        r2.name, r2.sliding, r2.process, r2.base = rname, 0, (branch, s, e), rs.name
+        new_resets[rname] = r2
+        return rname
+
+    gd.enabled = base + plastic + law.conditions("stick_c", a, b, c, vn, vt, im, 0, sgn)
+    gd.description = f"{desc}: the tip sticks (the slip, if any, stops during the compression)"
+    for s in (1, -1):
+        side = SIDES[s]
+        rname = f"{rs.name}_slip_{side}"
+        r2 = copy.copy(rs)
+        r2.name, r2.sliding, r2.base = rname, s, rs.name
+        new_resets[rname] = r2
+        copy_of(f"{gname}_slip_{side}", slip_phase_name(gd.next, s), rname,
+                plastic + law.conditions("slide", a, b, c, vn, vt, im, 0, s),
+                f"{desc}: the tip slides along {'+' if s > 0 else '-'}t throughout the impact")
+        copy_of(f"{gname}_slip_{side}_reverses", slip_phase_name(gd.next, -s), process_reset("reverse_c", s, 0),
+                plastic + law.conditions("reverse_c", a, b, c, vn, vt, im, 0, s),
+                f"{desc}: the slip along {'+' if s > 0 else '-'}t stops during the impact and reverses (Routh)")
+    d0 = law.parts(a, b, c, vn, vt, im, 0, sgn)[3]
+    copy_of(f"{gname}_pulls", None, None, plastic + [d0, sp.Rational(1, 2) - sp.sign(im)],
+            OUTCOMES["impact_impulse_pulls"], "impact_impulse_pulls")
+    if bounce is not None:
+        e = cm.restitution
+        for branch in law.BRANCHES:
+            for s in ((None,) if branch.startswith("stick") else (1, -1)):
+                side = sgn if s is None else s
+                tag = branch if s is None else f"{branch}_{SIDES[s]}"
+                copy_of(f"{gname}_bounces_{tag}", gd.phase, process_reset(branch, s or 0, e),
+                        bounce + law.conditions(branch, a, b, c, vn, vt, im, e, side),
+                        f"{desc}: the tip bounces (Poisson, e = {e}; impulse process {tag.replace('_', ' ')})")
+    return out
 
 
 def frictional_contact(spec, phase):
@@ -191,7 +261,7 @@ def expand_friction(spec):
                 f"{name}_stops_inconsistently", name, k["v_t"], -s, None, None, "no_consistent_contact_mode",
                 OUTCOMES["no_consistent_contact_mode"], LEAVE_FIRST,
                 [-sp.Min(*inside), -sp.Min(*reverse)])
-    # impacts into a frictional stick phase: stick, or slide on the cone's edge
+    # impacts into a frictional stick phase: Routh's rule, plastic or with Poisson's restitution
     for gname, gd in list(spec.guards.items()):
         c = stick_phases.get(gd.next)
         if c is None or gd.outcome is not None or gd.phase == gd.next:
@@ -200,29 +270,36 @@ def expand_friction(spec):
         if rs.kind != "plastic_impact" or rs.contact != c:
             raise SpecError(f"{spec.path.name}: guards.{gname}: a guard into phase {gd.next}, whose contact {c} "
                             "has friction, must have a plastic_impact reset of that contact")
-        mu = spec.contacts[c].friction
-        lam_n, lam_t = impulse_symbols(rs.name)
-        gd.enabled = list(gd.enabled) + [-lam_n - lam_t / mu, -lam_n + lam_t / mu]
-        for s in (1, -1):
-            rname = f"{rs.name}_slip_{SIDES[s]}"
-            r2 = copy.copy(rs)
-            r2.name, r2.sliding = rname, s
-            new_resets[rname] = r2
-            g2 = copy.copy(gd)
-            g2.name, g2.next, g2.reset, g2.family = f"{gname}_slip_{SIDES[s]}", slip_phase_name(gd.next, s), rname, \
-                gd.family or gname
-            g2.enabled = list(gd.enabled[:-2]) + [s * lam_t / mu + lam_n]
-            g2.description = f"{gd.description or gname}: the sticking impulse lies beyond the cone, the tip slides"
-            new_guards[g2.name] = g2
-        g3 = copy.copy(gd)
-        g3.name, g3.next, g3.reset, g3.outcome = f"{gname}_pulls", None, None, "impact_impulse_pulls"
-        g3.enabled = list(gd.enabled[:-2]) + [lam_n]
-        g3.description = OUTCOMES["impact_impulse_pulls"]
-        new_guards[g3.name] = g3
+        new_guards.update(impact_copies(spec, gname, gd, rs, new_resets))
     spec.phases.update(new_phases)
     spec.guards.update(new_guards)
     spec.resets.update(new_resets)
+    bounced_phases(spec)
     return spec
+
+
+def bounced_phases(spec):
+    """A bounce leaves the contact into the impact's own free phase; a guard from a phase to itself
+    reads as a section event (the simulators do not stop there), so the bounces alternate between
+    the free phase F and its copy `F_bounced` (the same dynamics and guards, mode_of F)."""
+    sources = sorted({gd.phase for gd in spec.guards.values() if BOUNCES in gd.name and gd.next == gd.phase})
+    for ph in sources:
+        twin = f"{ph}_bounced"
+        new = copy.copy(spec.phases[ph])
+        new.name, new.mode_of = twin, ph
+        new.description = f"{spec.phases[ph].description} (after a bounce)"
+        spec.phases[twin] = new
+        for gname, gd in list(spec.guards.items()):
+            if gd.phase != ph:
+                continue
+            bounce = BOUNCES in gname and gd.next == ph
+            g2 = copy.copy(gd)
+            g2.name, g2.phase, g2.family = f"{gname}_{twin}", twin, gd.family or gname
+            if bounce:
+                gd.next = twin          # F bounces into its twin, the twin back into F
+            elif gd.next == ph:
+                g2.next = twin          # section events stay in their phase
+            spec.guards[g2.name] = g2
 
 
 def is_derived_phase(phase: Phase) -> bool:

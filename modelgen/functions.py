@@ -137,6 +137,13 @@ class Builder:
             Lam = ca.solve(kkt, ca.vertcat(ca.mtimes(M, qd), -Ap_phid))[n:]
             conv.env[S(f"impulse_{rm.name}_n")] = ca.dot(n_pre, Lam)
             conv.env[S(f"impulse_{rm.name}_t")] = ca.dot(t_pre, Lam)
+            # the impulse process's data (modelgen.impact_law): G = A M^-1 A^T in (n, t), the approach velocity
+            G = ca.mtimes(A, ca.solve(M, A.T))
+            vel = ca.mtimes(A, qd) + Ap_phid
+            for key, val in (("G_nn", ca.mtimes([n_pre.T, G, n_pre])), ("G_nt", ca.mtimes([n_pre.T, G, t_pre])),
+                             ("G_tt", ca.mtimes([t_pre.T, G, t_pre])), ("v_n", ca.dot(n_pre, vel)),
+                             ("v_t", ca.dot(t_pre, vel))):
+                conv.env[S(f"impact_{rm.name}_{key}")] = val
         # base coordinates and velocities when the phase has its own coordinates
         for bname, bexpr in ph.base.items():
             if S(bname) not in conv.env:

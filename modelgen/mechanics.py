@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 from sympy.simplify.fu import TR10, TR10i
 
+from . import impact_law
 from .linsolve import LinearSystem, closed_form_affordable, placeholders
 from .spec import Spec
 
@@ -303,7 +304,23 @@ def derive_reset(spec: Spec, guard, phases: dict) -> ResetModel:
         rows = [(nv.T * src.M) for nv in N]
         lhs = sp.Matrix.vstack(*rows, A) if rows else A
         rhs = sp.Matrix.vstack(*[r * sp.Matrix(src.qd) for r in rows], -Ap_phi) if rows else -Ap_phi
-        if rs.sliding:
+        if rs.process:
+            # Routh's rule (modelgen.impact_law): qd+ = qd- + M^-1 A^T (n P_n + t P_t), the impulse of
+            # the branch in closed form in G = A M^-1 A^T's entries in the impact's (n, t) frame
+            n_pre, t_pre = impact_frame(spec, rs, src)
+            y_n = placeholders([v.name for v in src.qd], "__yn")
+            y_t = placeholders([v.name for v in src.qd], "__yt")
+            solves.append(LinearSystem(y_n, src.M, A.T * n_pre, f"M^-1 A^T n of reset {rs.name}"))
+            solves.append(LinearSystem(y_t, src.M, A.T * t_pre, f"M^-1 A^T t of reset {rs.name}"))
+            Yn, Yt = sp.Matrix(y_n), sp.Matrix(y_t)
+            v = A * sp.Matrix(src.qd) + Ap_phi
+            g_nn, g_nt, g_tt = (n_pre.T * A * Yn)[0], (n_pre.T * A * Yt)[0], (t_pre.T * A * Yt)[0]
+            v_n, v_t = (n_pre.T * v)[0], (t_pre.T * v)[0]
+            branch, side, e = rs.process
+            p_n, p_t = impact_law.impulse(branch, g_nn, g_nt, g_tt, v_n, v_t, 1 / cm.friction, e,
+                                          side if side else sp.sign(v_t))
+            qd = list(sp.Matrix(src.qd) + Yn * p_n + Yt * p_t)
+        elif rs.sliding:
             # the tip slides on: the normal velocity vanishes, the impulse lies on the cone's edge,
             # [M, F^T; A_n, 0] [qd+; Lambda_n] = [M qd-; -n . Ap phid] with F = (n - s mu t)^T A, n and t
             # the contact's normal and tangent before the flip (the impact is on the flip's image)

@@ -112,6 +112,10 @@ class Contact:
     # Coulomb friction coefficient (an expression of the parameters, inf allowed): a pin contact
     # with friction gets derived slip modes (modelgen.friction); None: a no-slip pin (the thesis)
     friction: object = None
+    # Poisson's coefficient of restitution of its impacts (a parameter expression; None: plastic) and
+    # the approach speed below which an impact stays plastic (modelgen.impact_law, docs/friction.md)
+    restitution: object = None
+    bounce_threshold: object = None
 
 
 @dataclass
@@ -168,6 +172,10 @@ class Reset:
     to_phase: str | None = None
     set: dict = field(default_factory=dict)
     sliding: int = 0             # a plastic impact whose tangential impulse is on the cone's edge: +1 / -1
+    # a frictional impact by Routh's rule (modelgen.impact_law): (branch, side, restitution expr or 0)
+    # and the spec reset it is a copy of (whose contact frame and impulse symbols it shares)
+    process: tuple | None = None
+    base: str | None = None
 
 
 @dataclass

@@ -350,8 +350,19 @@ def _read_spec(path, data, raw, r) -> Spec:
                 r.fail(key + ".friction", "only a pin contact can have a friction coefficient")
             friction = r.expr(key + ".friction", cd["friction"], allowed={pp.name: pp for pp in params},
                               unit=_d((0, 0, 0)))
+        restitution = bounce = None
+        if "restitution" in cd:
+            if friction is None:
+                r.fail(key + ".restitution", "restitution needs a friction coefficient (friction = \"mu\", inf allowed)")
+            restitution = r.expr(key + ".restitution", cd["restitution"], allowed={pp.name: pp for pp in params},
+                                 unit=_d((0, 0, 0)))
+            if "bounce_threshold" in cd:
+                bounce = r.expr(key + ".bounce_threshold", cd["bounce_threshold"],
+                                allowed={pp.name: pp for pp in params}, unit=_d((0, 1, -1)))
+        elif "bounce_threshold" in cd:
+            r.fail(key + ".bounce_threshold", "a bounce threshold needs a restitution coefficient")
         contacts[cname] = Contact(cname, tuple(r.expr(f"{key}.point[{j}]", p, unit=_d(LENGTH)) for j, p in enumerate(point)),
-                                  normal, kind, cd.get("description", ""), surface, friction)
+                                  normal, kind, cd.get("description", ""), surface, friction, restitution, bounce)
         for suffix in ("n", "t"):
             r.declare(key, f"lambda_{cname}_{suffix}", _d((1, 1, -2)))
     for phname, ph in phases.items():

@@ -255,30 +255,36 @@ typedef struct {
 } phase_info;
 
 static const phase_info PHASES[DSAC_N_PHASES] = {
-    { 7, 8, 9, 1, 6, 1, 0, 3,
+    { 7, 8, 19, 1, 6, 1, 0, 3,
       dsac_e_flight_f, dsac_e_flight_fg, FULL_ONLY(dsac_e_flight_jac), dsac_e_flight_guards,
       FULL_ONLY(dsac_e_flight_times), NULL,
       FULL_ONLY(dsac_e_flight_mass), dsac_e_flight_pre, FULL_ONLY(dsac_e_flight_rates),
-      { 0, 4, 8, 9, 13, 17, 18, 19, 20 },
+      { 0, 5, 10, 12, 17, 22, 23, 25, 27, 29, 31, 33, 35, 37, 40, 42, 44, 46, 48 },
       dsac_e_flight_enabled },
     { 7, 8, 13, 1, 6, 2, 2, 3,
       dsac_e_stance_f, dsac_e_stance_fg, FULL_ONLY(dsac_e_stance_jac), dsac_e_stance_guards,
       FULL_ONLY(dsac_e_stance_times), FULL_ONLY(dsac_e_stance_contact),
       FULL_ONLY(dsac_e_stance_mass), dsac_e_stance_pre, FULL_ONLY(dsac_e_stance_rates),
-      { 1, 5, 10, 14, 21, 24, 27, 28, 29, 30, 34, 35, 36 },
+      { 2, 7, 14, 19, 50, 53, 56, 57, 58, 59, 63, 64, 65 },
       dsac_e_stance_enabled },
     { 7, 8, 9, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_pos_f, dsac_e_stance_slip_pos_fg, FULL_ONLY(dsac_e_stance_slip_pos_jac), dsac_e_stance_slip_pos_guards,
       FULL_ONLY(dsac_e_stance_slip_pos_times), FULL_ONLY(dsac_e_stance_slip_pos_contact),
       FULL_ONLY(dsac_e_stance_slip_pos_mass), dsac_e_stance_slip_pos_pre, FULL_ONLY(dsac_e_stance_slip_pos_rates),
-      { 3, 7, 12, 16, 23, 26, 37, 38, 39 },
+      { 4, 9, 16, 21, 52, 55, 66, 67, 68 },
       dsac_e_stance_slip_pos_enabled },
     { 7, 8, 9, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_neg_f, dsac_e_stance_slip_neg_fg, FULL_ONLY(dsac_e_stance_slip_neg_jac), dsac_e_stance_slip_neg_guards,
       FULL_ONLY(dsac_e_stance_slip_neg_times), FULL_ONLY(dsac_e_stance_slip_neg_contact),
       FULL_ONLY(dsac_e_stance_slip_neg_mass), dsac_e_stance_slip_neg_pre, FULL_ONLY(dsac_e_stance_slip_neg_rates),
-      { 2, 6, 11, 15, 22, 25, 31, 32, 33 },
-      dsac_e_stance_slip_neg_enabled }
+      { 3, 8, 15, 20, 51, 54, 60, 61, 62 },
+      dsac_e_stance_slip_neg_enabled },
+    { 7, 8, 19, 1, 6, 1, 0, 3,
+      dsac_e_flight_bounced_f, dsac_e_flight_bounced_fg, FULL_ONLY(dsac_e_flight_bounced_jac), dsac_e_flight_bounced_guards,
+      FULL_ONLY(dsac_e_flight_bounced_times), NULL,
+      FULL_ONLY(dsac_e_flight_bounced_mass), dsac_e_flight_bounced_pre, FULL_ONLY(dsac_e_flight_bounced_rates),
+      { 1, 6, 11, 13, 18, 24, 26, 28, 30, 32, 34, 36, 38, 39, 41, 43, 45, 47, 49 },
+      dsac_e_flight_bounced_enabled }
 };
 
 typedef struct {
@@ -297,84 +303,142 @@ typedef struct {
 static const guard_info GUARDS[DSAC_N_GUARDS] = {
     { 0, 0, -1, -1, 3, -2, 0,
       FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_flight_jac), NULL, NULL, 0, 1 },  /* body_touches_far_wall_in_flight */
+    { 4, 0, -1, -1, 3, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac), NULL, NULL, 1, 1 },  /* body_touches_far_wall_in_flight_bounced */
     { 1, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_jac), NULL, NULL, 1, 1 },  /* body_touches_far_wall_in_stance */
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_jac), NULL, NULL, 2, 1 },  /* body_touches_far_wall_in_stance */
     { 3, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 2, 1 },  /* body_touches_far_wall_in_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 3, 1 },  /* body_touches_far_wall_in_stance_slip_neg */
     { 2, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 3, 1 },  /* body_touches_far_wall_in_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 4, 1 },  /* body_touches_far_wall_in_stance_slip_pos */
     { 0, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_jac), NULL, NULL, 4, 1 },  /* body_touches_takeoff_wall_in_flight */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_jac), NULL, NULL, 5, 1 },  /* body_touches_takeoff_wall_in_flight */
+    { 4, 1, -1, -1, 4, -2, 0,
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac), NULL, NULL, 6, 1 },  /* body_touches_takeoff_wall_in_flight_bounced */
     { 1, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_jac), NULL, NULL, 5, 1 },  /* body_touches_takeoff_wall_in_stance */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_jac), NULL, NULL, 7, 1 },  /* body_touches_takeoff_wall_in_stance */
     { 3, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 6, 1 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 8, 1 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
     { 2, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 7, 1 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 9, 1 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
     { 0, 2, 1, -1, 5, -1, 0,
-      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 8, 0 },  /* fall_back */
+      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 10, 0 },  /* fall_back */
+    { 4, 2, 1, -1, 5, -1, 0,
+      FULL_ONLY(dsac_e_guard_fall_back_flight_bounced_jac), NULL, NULL, 10, 0 },  /* fall_back_flight_bounced */
     { 0, 3, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_jac), NULL, NULL, 9, 1 },  /* hinge_touches_far_wall_in_flight */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_jac), NULL, NULL, 12, 1 },  /* hinge_touches_far_wall_in_flight */
+    { 4, 3, -1, -1, 6, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac), NULL, NULL, 13, 1 },  /* hinge_touches_far_wall_in_flight_bounced */
     { 1, 2, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_jac), NULL, NULL, 10, 1 },  /* hinge_touches_far_wall_in_stance */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_jac), NULL, NULL, 14, 1 },  /* hinge_touches_far_wall_in_stance */
     { 3, 2, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 11, 1 },  /* hinge_touches_far_wall_in_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 15, 1 },  /* hinge_touches_far_wall_in_stance_slip_neg */
     { 2, 2, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 12, 1 },  /* hinge_touches_far_wall_in_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 16, 1 },  /* hinge_touches_far_wall_in_stance_slip_pos */
     { 0, 4, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac), NULL, NULL, 13, 1 },  /* hinge_touches_takeoff_wall_in_flight */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac), NULL, NULL, 17, 1 },  /* hinge_touches_takeoff_wall_in_flight */
+    { 4, 4, -1, -1, 7, -2, 0,
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac), NULL, NULL, 18, 1 },  /* hinge_touches_takeoff_wall_in_flight_bounced */
     { 1, 3, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac), NULL, NULL, 14, 1 },  /* hinge_touches_takeoff_wall_in_stance */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac), NULL, NULL, 19, 1 },  /* hinge_touches_takeoff_wall_in_stance */
     { 3, 3, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 15, 1 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 20, 1 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
     { 2, 3, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 16, 1 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 21, 1 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
     { 0, 5, 1, 1, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 17, 0 },  /* impact */
-    { 0, 6, 1, -1, 8, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_pulls_jac), NULL, NULL, 18, 0 },  /* impact_pulls */
-    { 0, 7, 1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_neg_jac), dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 17, 0 },  /* impact_slip_neg */
-    { 0, 8, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_pos_jac), dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 17, 0 },  /* impact_slip_pos */
+      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 22, 0 },  /* impact */
+    { 0, 6, 1, 4, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_neg_jac), dsac_e_reset_impact_bounces_reverse_c_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_jac), 22, 0 },  /* impact_bounces_reverse_c_neg */
+    { 4, 5, 1, 0, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac), 22, 0 },  /* impact_bounces_reverse_c_neg_flight_bounced */
+    { 0, 7, 1, 4, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_pos_jac), dsac_e_reset_impact_bounces_reverse_c_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_jac), 22, 0 },  /* impact_bounces_reverse_c_pos */
+    { 4, 6, 1, 0, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac), 22, 0 },  /* impact_bounces_reverse_c_pos_flight_bounced */
+    { 0, 8, 1, 4, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_neg_jac), dsac_e_reset_impact_bounces_reverse_r_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_jac), 22, 0 },  /* impact_bounces_reverse_r_neg */
+    { 4, 7, 1, 0, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac), 22, 0 },  /* impact_bounces_reverse_r_neg_flight_bounced */
+    { 0, 9, 1, 4, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_pos_jac), dsac_e_reset_impact_bounces_reverse_r_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_jac), 22, 0 },  /* impact_bounces_reverse_r_pos */
+    { 4, 8, 1, 0, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac), 22, 0 },  /* impact_bounces_reverse_r_pos_flight_bounced */
+    { 0, 10, 1, 4, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_slide_neg_jac), dsac_e_reset_impact_bounces_slide_neg, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_jac), 22, 0 },  /* impact_bounces_slide_neg */
+    { 4, 9, 1, 0, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac), dsac_e_reset_impact_bounces_slide_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac), 22, 0 },  /* impact_bounces_slide_neg_flight_bounced */
+    { 0, 11, 1, 4, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_slide_pos_jac), dsac_e_reset_impact_bounces_slide_pos, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_jac), 22, 0 },  /* impact_bounces_slide_pos */
+    { 4, 10, 1, 0, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac), dsac_e_reset_impact_bounces_slide_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac), 22, 0 },  /* impact_bounces_slide_pos_flight_bounced */
+    { 0, 12, 1, 4, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_stick_c_jac), dsac_e_reset_impact_bounces_stick_c, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_jac), 22, 0 },  /* impact_bounces_stick_c */
+    { 4, 11, 1, 0, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac), dsac_e_reset_impact_bounces_stick_c_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac), 22, 0 },  /* impact_bounces_stick_c_flight_bounced */
+    { 0, 13, 1, 4, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_stick_r_jac), dsac_e_reset_impact_bounces_stick_r, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_jac), 22, 0 },  /* impact_bounces_stick_r */
+    { 4, 12, 1, 0, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac), dsac_e_reset_impact_bounces_stick_r_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac), 22, 0 },  /* impact_bounces_stick_r_flight_bounced */
+    { 4, 13, 1, 1, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_flight_bounced_jac), dsac_e_reset_impact_flight_bounced, FULL_ONLY(dsac_e_reset_impact_flight_bounced_jac), 22, 0 },  /* impact_flight_bounced */
+    { 0, 14, 1, -1, 8, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_pulls_jac), NULL, NULL, 22, 0 },  /* impact_pulls */
+    { 4, 14, 1, -1, 8, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_pulls_flight_bounced_jac), NULL, NULL, 22, 0 },  /* impact_pulls_flight_bounced */
+    { 0, 15, 1, 3, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_neg_jac), dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 22, 0 },  /* impact_slip_neg */
+    { 4, 15, 1, 3, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_neg_flight_bounced_jac), dsac_e_reset_impact_slip_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_flight_bounced_jac), 22, 0 },  /* impact_slip_neg_flight_bounced */
+    { 0, 16, 1, 2, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_neg_reverses_jac), dsac_e_reset_impact_slip_neg_reverses, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_jac), 22, 0 },  /* impact_slip_neg_reverses */
+    { 4, 16, 1, 2, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac), dsac_e_reset_impact_slip_neg_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac), 22, 0 },  /* impact_slip_neg_reverses_flight_bounced */
+    { 0, 17, 1, 2, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_pos_jac), dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 22, 0 },  /* impact_slip_pos */
+    { 4, 17, 1, 2, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_pos_flight_bounced_jac), dsac_e_reset_impact_slip_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_flight_bounced_jac), 22, 0 },  /* impact_slip_pos_flight_bounced */
+    { 0, 18, 1, 3, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_pos_reverses_jac), dsac_e_reset_impact_slip_pos_reverses, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_jac), 22, 0 },  /* impact_slip_pos_reverses */
+    { 4, 18, 1, 3, -1, -1, 0,
+      FULL_ONLY(dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac), dsac_e_reset_impact_slip_pos_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac), 22, 0 },  /* impact_slip_pos_reverses_flight_bounced */
     { 1, 4, 1, 1, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 21, 0 },  /* motor_phase */
+      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 50, 0 },  /* motor_phase */
     { 3, 4, 1, 3, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_neg_jac), dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 21, 0 },  /* motor_phase_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_neg_jac), dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 50, 0 },  /* motor_phase_stance_slip_neg */
     { 2, 4, 1, 2, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_pos_jac), dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 21, 0 },  /* motor_phase_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_pos_jac), dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 50, 0 },  /* motor_phase_stance_slip_pos */
     { 1, 5, 1, 0, -1, 9, 0,
-      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 24, 0 },  /* release */
+      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 53, 0 },  /* release */
     { 3, 5, 1, 0, -1, 9, 0,
-      FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 24, 0 },  /* release_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 53, 0 },  /* release_stance_slip_neg */
     { 2, 5, 1, 0, -1, 9, 0,
-      FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 24, 0 },  /* release_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 53, 0 },  /* release_stance_slip_pos */
     { 1, 6, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_painleve_flight_consistent_jac), dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 24, 1 },  /* stance_painleve_flight_consistent */
+      FULL_ONLY(dsac_e_guard_stance_painleve_flight_consistent_jac), dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 53, 1 },  /* stance_painleve_flight_consistent */
     { 1, 7, 1, 3, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 28, 0 },  /* stance_slip_neg_begins */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 57, 0 },  /* stance_slip_neg_begins */
     { 1, 8, 1, -1, 10, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 29, 0 },  /* stance_slip_neg_painleve */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 58, 0 },  /* stance_slip_neg_painleve */
     { 1, 9, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_leaves_jac), dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 24, 0 },  /* stance_slip_neg_painleve_leaves */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_leaves_jac), dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 53, 0 },  /* stance_slip_neg_painleve_leaves */
     { 3, 6, 1, 2, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 31, 0 },  /* stance_slip_neg_reverses */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 60, 0 },  /* stance_slip_neg_reverses */
     { 3, 7, 1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 32, 0 },  /* stance_slip_neg_sticks */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 61, 0 },  /* stance_slip_neg_sticks */
     { 3, 8, 1, -1, 11, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 33, 0 },  /* stance_slip_neg_stops_inconsistently */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 62, 0 },  /* stance_slip_neg_stops_inconsistently */
     { 1, 10, 1, 2, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 34, 0 },  /* stance_slip_pos_begins */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 63, 0 },  /* stance_slip_pos_begins */
     { 1, 11, 1, -1, 10, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 35, 0 },  /* stance_slip_pos_painleve */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 64, 0 },  /* stance_slip_pos_painleve */
     { 1, 12, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_leaves_jac), dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 24, 0 },  /* stance_slip_pos_painleve_leaves */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_leaves_jac), dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 53, 0 },  /* stance_slip_pos_painleve_leaves */
     { 2, 6, -1, 3, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 37, 0 },  /* stance_slip_pos_reverses */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 66, 0 },  /* stance_slip_pos_reverses */
     { 2, 7, -1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 38, 0 },  /* stance_slip_pos_sticks */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 67, 0 },  /* stance_slip_pos_sticks */
     { 2, 8, -1, -1, 11, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 39, 0 }  /* stance_slip_pos_stops_inconsistently */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 68, 0 }  /* stance_slip_pos_stops_inconsistently */
 };
 
 #ifndef DSAC_RT_ONLY
@@ -384,9 +448,9 @@ typedef struct {
 } section_info;
 
 static const section_info SECTIONS[DSAC_N_SECTIONS] = {
-    { 24, 0, 3, 2, dsac_e_section_release_to, dsac_e_section_release_from },
-    { 24, 0, 4, 3, dsac_e_section_release_sliding_to, dsac_e_section_release_sliding_from },
-    { 21, 1, 2, -1, dsac_e_section_phase_to, dsac_e_section_phase_from }
+    { 53, 0, 3, 2, dsac_e_section_release_to, dsac_e_section_release_from },
+    { 53, 0, 4, 3, dsac_e_section_release_sliding_to, dsac_e_section_release_sliding_from },
+    { 50, 1, 2, -1, dsac_e_section_phase_to, dsac_e_section_phase_from }
 };
 #endif
 
@@ -425,6 +489,8 @@ const char* const dsac_param_names[DSAC_NP] = {
     "omega",
     "A",
     "mu_wall",
+    "e_wall",
+    "v_bounce",
     "touch_check",
     "painleve"
 };
@@ -442,37 +508,69 @@ const casadi_real dsac_param_defaults[DSAC_NP] = {
     0.8,
     INFINITY,
     0.0,
+    0.001,
+    0.0,
     0.0
 };
 const char* const dsac_phase_names[DSAC_N_PHASES] = {
     "flight",
     "stance",
     "stance_slip_pos",
-    "stance_slip_neg"
+    "stance_slip_neg",
+    "flight_bounced"
 };
-const int dsac_phase_nx[DSAC_N_PHASES] = { 7, 7, 7, 7 };
+const int dsac_phase_nx[DSAC_N_PHASES] = { 7, 7, 7, 7, 7 };
 const char* const dsac_guard_names[DSAC_N_GUARDS] = {
     "body_touches_far_wall_in_flight",
+    "body_touches_far_wall_in_flight_bounced",
     "body_touches_far_wall_in_stance",
     "body_touches_far_wall_in_stance_slip_neg",
     "body_touches_far_wall_in_stance_slip_pos",
     "body_touches_takeoff_wall_in_flight",
+    "body_touches_takeoff_wall_in_flight_bounced",
     "body_touches_takeoff_wall_in_stance",
     "body_touches_takeoff_wall_in_stance_slip_neg",
     "body_touches_takeoff_wall_in_stance_slip_pos",
     "fall_back",
+    "fall_back_flight_bounced",
     "hinge_touches_far_wall_in_flight",
+    "hinge_touches_far_wall_in_flight_bounced",
     "hinge_touches_far_wall_in_stance",
     "hinge_touches_far_wall_in_stance_slip_neg",
     "hinge_touches_far_wall_in_stance_slip_pos",
     "hinge_touches_takeoff_wall_in_flight",
+    "hinge_touches_takeoff_wall_in_flight_bounced",
     "hinge_touches_takeoff_wall_in_stance",
     "hinge_touches_takeoff_wall_in_stance_slip_neg",
     "hinge_touches_takeoff_wall_in_stance_slip_pos",
     "impact",
+    "impact_bounces_reverse_c_neg",
+    "impact_bounces_reverse_c_neg_flight_bounced",
+    "impact_bounces_reverse_c_pos",
+    "impact_bounces_reverse_c_pos_flight_bounced",
+    "impact_bounces_reverse_r_neg",
+    "impact_bounces_reverse_r_neg_flight_bounced",
+    "impact_bounces_reverse_r_pos",
+    "impact_bounces_reverse_r_pos_flight_bounced",
+    "impact_bounces_slide_neg",
+    "impact_bounces_slide_neg_flight_bounced",
+    "impact_bounces_slide_pos",
+    "impact_bounces_slide_pos_flight_bounced",
+    "impact_bounces_stick_c",
+    "impact_bounces_stick_c_flight_bounced",
+    "impact_bounces_stick_r",
+    "impact_bounces_stick_r_flight_bounced",
+    "impact_flight_bounced",
     "impact_pulls",
+    "impact_pulls_flight_bounced",
     "impact_slip_neg",
+    "impact_slip_neg_flight_bounced",
+    "impact_slip_neg_reverses",
+    "impact_slip_neg_reverses_flight_bounced",
     "impact_slip_pos",
+    "impact_slip_pos_flight_bounced",
+    "impact_slip_pos_reverses",
+    "impact_slip_pos_reverses_flight_bounced",
     "motor_phase",
     "motor_phase_stance_slip_neg",
     "motor_phase_stance_slip_pos",
@@ -566,7 +664,7 @@ static int all_finite(const casadi_real* v, int n) {
 
 /* parameter rows: finite, or +inf where the spec's range admits it (a friction coefficient) */
 static int params_valid(const casadi_real* P, long n_rows) {
-    static const int inf_ok[DSAC_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0 };
+    static const int inf_ok[DSAC_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0 };
     long r;
     int i;
     for (r = 0; r < n_rows; r++)

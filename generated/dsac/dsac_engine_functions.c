@@ -76,15 +76,99 @@ extern "C" {
 #define casadi_f119 CASADI_PREFIX(f119)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f120 CASADI_PREFIX(f120)
+#define casadi_f121 CASADI_PREFIX(f121)
+#define casadi_f122 CASADI_PREFIX(f122)
+#define casadi_f123 CASADI_PREFIX(f123)
+#define casadi_f124 CASADI_PREFIX(f124)
+#define casadi_f125 CASADI_PREFIX(f125)
+#define casadi_f126 CASADI_PREFIX(f126)
+#define casadi_f127 CASADI_PREFIX(f127)
+#define casadi_f128 CASADI_PREFIX(f128)
+#define casadi_f129 CASADI_PREFIX(f129)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f130 CASADI_PREFIX(f130)
+#define casadi_f131 CASADI_PREFIX(f131)
+#define casadi_f132 CASADI_PREFIX(f132)
+#define casadi_f133 CASADI_PREFIX(f133)
+#define casadi_f134 CASADI_PREFIX(f134)
+#define casadi_f135 CASADI_PREFIX(f135)
+#define casadi_f136 CASADI_PREFIX(f136)
+#define casadi_f137 CASADI_PREFIX(f137)
+#define casadi_f138 CASADI_PREFIX(f138)
+#define casadi_f139 CASADI_PREFIX(f139)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f140 CASADI_PREFIX(f140)
+#define casadi_f141 CASADI_PREFIX(f141)
+#define casadi_f142 CASADI_PREFIX(f142)
+#define casadi_f143 CASADI_PREFIX(f143)
+#define casadi_f144 CASADI_PREFIX(f144)
+#define casadi_f145 CASADI_PREFIX(f145)
+#define casadi_f146 CASADI_PREFIX(f146)
+#define casadi_f147 CASADI_PREFIX(f147)
+#define casadi_f148 CASADI_PREFIX(f148)
+#define casadi_f149 CASADI_PREFIX(f149)
 #define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f150 CASADI_PREFIX(f150)
+#define casadi_f151 CASADI_PREFIX(f151)
+#define casadi_f152 CASADI_PREFIX(f152)
+#define casadi_f153 CASADI_PREFIX(f153)
+#define casadi_f154 CASADI_PREFIX(f154)
+#define casadi_f155 CASADI_PREFIX(f155)
+#define casadi_f156 CASADI_PREFIX(f156)
+#define casadi_f157 CASADI_PREFIX(f157)
+#define casadi_f158 CASADI_PREFIX(f158)
+#define casadi_f159 CASADI_PREFIX(f159)
 #define casadi_f16 CASADI_PREFIX(f16)
+#define casadi_f160 CASADI_PREFIX(f160)
+#define casadi_f161 CASADI_PREFIX(f161)
+#define casadi_f162 CASADI_PREFIX(f162)
+#define casadi_f163 CASADI_PREFIX(f163)
+#define casadi_f164 CASADI_PREFIX(f164)
+#define casadi_f165 CASADI_PREFIX(f165)
+#define casadi_f166 CASADI_PREFIX(f166)
+#define casadi_f167 CASADI_PREFIX(f167)
+#define casadi_f168 CASADI_PREFIX(f168)
+#define casadi_f169 CASADI_PREFIX(f169)
 #define casadi_f17 CASADI_PREFIX(f17)
+#define casadi_f170 CASADI_PREFIX(f170)
+#define casadi_f171 CASADI_PREFIX(f171)
+#define casadi_f172 CASADI_PREFIX(f172)
+#define casadi_f173 CASADI_PREFIX(f173)
+#define casadi_f174 CASADI_PREFIX(f174)
+#define casadi_f175 CASADI_PREFIX(f175)
+#define casadi_f176 CASADI_PREFIX(f176)
+#define casadi_f177 CASADI_PREFIX(f177)
+#define casadi_f178 CASADI_PREFIX(f178)
+#define casadi_f179 CASADI_PREFIX(f179)
 #define casadi_f18 CASADI_PREFIX(f18)
+#define casadi_f180 CASADI_PREFIX(f180)
+#define casadi_f181 CASADI_PREFIX(f181)
+#define casadi_f182 CASADI_PREFIX(f182)
+#define casadi_f183 CASADI_PREFIX(f183)
+#define casadi_f184 CASADI_PREFIX(f184)
+#define casadi_f185 CASADI_PREFIX(f185)
+#define casadi_f186 CASADI_PREFIX(f186)
+#define casadi_f187 CASADI_PREFIX(f187)
+#define casadi_f188 CASADI_PREFIX(f188)
+#define casadi_f189 CASADI_PREFIX(f189)
 #define casadi_f19 CASADI_PREFIX(f19)
+#define casadi_f190 CASADI_PREFIX(f190)
+#define casadi_f191 CASADI_PREFIX(f191)
+#define casadi_f192 CASADI_PREFIX(f192)
+#define casadi_f193 CASADI_PREFIX(f193)
+#define casadi_f194 CASADI_PREFIX(f194)
+#define casadi_f195 CASADI_PREFIX(f195)
+#define casadi_f196 CASADI_PREFIX(f196)
+#define casadi_f197 CASADI_PREFIX(f197)
+#define casadi_f198 CASADI_PREFIX(f198)
+#define casadi_f199 CASADI_PREFIX(f199)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f20 CASADI_PREFIX(f20)
+#define casadi_f200 CASADI_PREFIX(f200)
+#define casadi_f201 CASADI_PREFIX(f201)
+#define casadi_f202 CASADI_PREFIX(f202)
+#define casadi_f203 CASADI_PREFIX(f203)
+#define casadi_f204 CASADI_PREFIX(f204)
 #define casadi_f21 CASADI_PREFIX(f21)
 #define casadi_f22 CASADI_PREFIX(f22)
 #define casadi_f23 CASADI_PREFIX(f23)
@@ -171,6 +255,8 @@ extern "C" {
 #define casadi_f97 CASADI_PREFIX(f97)
 #define casadi_f98 CASADI_PREFIX(f98)
 #define casadi_f99 CASADI_PREFIX(f99)
+#define casadi_fabs CASADI_PREFIX(fabs)
+#define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -188,6 +274,7 @@ extern "C" {
 #define casadi_s20 CASADI_PREFIX(s20)
 #define casadi_s21 CASADI_PREFIX(s21)
 #define casadi_s22 CASADI_PREFIX(s22)
+#define casadi_s23 CASADI_PREFIX(s23)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
@@ -195,6 +282,7 @@ extern "C" {
 #define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_s9 CASADI_PREFIX(s9)
+#define casadi_sign CASADI_PREFIX(sign)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -214,6 +302,17 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
+casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
+
+casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>y ? x : y;
+#else
+  return CLIMB_F(fmax)(x, y);
+#endif
+}
+
 casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
@@ -223,31 +322,41 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #endif
 }
 
-static const casadi_int casadi_s0[3] = {14, 1, 1};
+casadi_real casadi_fabs(casadi_real x) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>0 ? x : -x;
+#else
+  return CLIMB_F(fabs)(x);
+#endif
+}
+
+static const casadi_int casadi_s0[3] = {16, 1, 1};
 static const casadi_int casadi_s1[3] = {23, 1, 1};
 static const casadi_int casadi_s2[3] = {8, 1, 1};
-static const casadi_int casadi_s3[3] = {37, 1, 1};
+static const casadi_int casadi_s3[3] = {39, 1, 1};
 static const casadi_int casadi_s4[3] = {7, 1, 1};
 static const casadi_int casadi_s5[3] = {7, 7, 1};
 static const casadi_int casadi_s6[3] = {3, 3, 1};
-static const casadi_int casadi_s7[3] = {9, 1, 1};
+static const casadi_int casadi_s7[3] = {19, 1, 1};
 static const casadi_int casadi_s8[3] = {2, 1, 1};
 static const casadi_int casadi_s9[3] = {22, 1, 1};
-static const casadi_int casadi_s10[3] = {36, 1, 1};
+static const casadi_int casadi_s10[3] = {38, 1, 1};
 static const casadi_int casadi_s11[3] = {13, 1, 1};
 static const casadi_int casadi_s12[3] = {24, 1, 1};
-static const casadi_int casadi_s13[3] = {38, 1, 1};
-static const casadi_int casadi_s14[3] = {1, 7, 1};
-static const casadi_int casadi_s15[3] = {3, 1, 1};
-static const casadi_int casadi_s16[3] = {7, 3, 1};
-static const casadi_int casadi_s17[3] = {3, 7, 1};
-static const casadi_int casadi_s18[3] = {4, 1, 1};
-static const casadi_int casadi_s19[3] = {7, 4, 1};
-static const casadi_int casadi_s20[3] = {4, 7, 1};
-static const casadi_int casadi_s21[3] = {7, 2, 1};
-static const casadi_int casadi_s22[3] = {2, 7, 1};
+static const casadi_int casadi_s13[3] = {40, 1, 1};
+static const casadi_int casadi_s14[3] = {9, 1, 1};
+static const casadi_int casadi_s15[3] = {1, 7, 1};
+static const casadi_int casadi_s16[3] = {3, 1, 1};
+static const casadi_int casadi_s17[3] = {7, 3, 1};
+static const casadi_int casadi_s18[3] = {3, 7, 1};
+static const casadi_int casadi_s19[3] = {4, 1, 1};
+static const casadi_int casadi_s20[3] = {7, 4, 1};
+static const casadi_int casadi_s21[3] = {4, 7, 1};
+static const casadi_int casadi_s22[3] = {7, 2, 1};
+static const casadi_int casadi_s23[3] = {2, 7, 1};
 
-/* dsac_e_flight_pre:(p[14])->(c[23]) */
+/* dsac_e_flight_pre:(p[16])->(c[23]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -437,7 +546,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_pre_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_flight_f:(x[8],pc[37])->(xdot[8]) */
+/* dsac_e_flight_f:(x[8],pc[39])->(xdot[8]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -451,11 +560,11 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][14];
+  a01=arg[1][16];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][15];
+  a05=arg[1][17];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -468,13 +577,13 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][16];
+  a11=arg[1][18];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][17];
+  a12=arg[1][19];
   a13=(a04*a12);
-  a14=arg[1][19];
-  a15=arg[1][20];
+  a14=arg[1][21];
+  a15=arg[1][22];
   a15=(a15*a09);
   a14=(a14+a15);
   a14=(a12*a14);
@@ -493,31 +602,31 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a04*a19);
   a18=(a18-a20);
   a13=(a13/a18);
-  a20=arg[1][21];
+  a20=arg[1][23];
   a20=(a20*a02);
-  a21=arg[1][22];
+  a21=arg[1][24];
   a21=(a21*a08);
   a20=(a20-a21);
-  a22=arg[1][23];
+  a22=arg[1][25];
   a22=(a22*a16);
   a20=(a20-a22);
-  a23=arg[1][24];
+  a23=arg[1][26];
   a23=(a23*a02);
   a20=(a20+a23);
-  a23=arg[1][25];
+  a23=arg[1][27];
   a23=(a23*a08);
   a20=(a20-a23);
-  a24=arg[1][26];
+  a24=arg[1][28];
   a24=(a24*a08);
   a24=(a24*a09);
   a20=(a20+a24);
-  a24=arg[1][27];
+  a24=arg[1][29];
   a24=(a24*a06);
   a07=CLIMB_F(cos)(a07);
   a25=casadi_sq(a07);
   a24=(a24*a25);
   a20=(a20+a24);
-  a24=arg[1][28];
+  a24=arg[1][30];
   a24=(a24*a00);
   a24=(a24*a06);
   a24=(a24*a07);
@@ -533,15 +642,15 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a24);
   a02=(a11*a02);
   a27=(a27-a02);
-  a02=arg[1][29];
+  a02=arg[1][31];
   a02=(a02*a08);
   a08=(a02*a10);
   a27=(a27+a08);
-  a08=arg[1][30];
+  a08=arg[1][32];
   a28=(a08*a16);
   a28=(a28*a25);
   a27=(a27+a28);
-  a28=arg[1][31];
+  a28=arg[1][33];
   a28=(a28*a00);
   a28=(a28*a16);
   a28=(a28*a07);
@@ -549,7 +658,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17*a27);
   a28=(a04*a15);
   a28=(a28/a18);
-  a29=arg[1][32];
+  a29=arg[1][34];
   a01=(a01*a03);
   a29=(a29+a01);
   a26=(a26*a10);
@@ -561,7 +670,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08*a25);
   a08=(a08*a10);
   a29=(a29-a08);
-  a08=arg[1][33];
+  a08=arg[1][35];
   a08=(a08*a00);
   a08=(a08*a07);
   a08=(a08*a10);
@@ -587,7 +696,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19*a27);
   a12=(a12*a29);
   a19=(a19+a12);
-  a12=arg[1][34];
+  a12=arg[1][36];
   a12=(a12/a18);
   a12=(a12*a20);
   a19=(a19-a12);
@@ -596,7 +705,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][6]=a12;
   a12=arg[1][6];
   a12=(a12*a19);
-  a20=arg[1][18];
+  a20=arg[1][20];
   a20=(a20*a19);
   a12=(a12+a20);
   a12=(a12-a21);
@@ -608,14 +717,14 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a16);
   a12=(a12-a05);
   a12=(a12-a23);
-  a23=arg[1][35];
+  a23=arg[1][37];
   a19=(a23*a19);
   a19=(a19*a09);
   a12=(a12-a19);
   a23=(a23*a24);
   a23=(a23*a06);
   a12=(a12-a23);
-  a23=arg[1][36];
+  a23=arg[1][38];
   a23=(a23*a07);
   a12=(a12*a23);
   if (res[0]!=0) res[0][7]=a12;
@@ -709,7 +818,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_f_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_e_flight_jac:(x[7],p[14])->(df_dx[7x7]) */
+/* dsac_e_flight_jac:(x[7],p[16])->(df_dx[7x7]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1293,7 +1402,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_jac_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_flight_mass:(x[7],p[14])->(M[3x3]) */
+/* dsac_e_flight_mass:(x[7],p[16])->(M[3x3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1452,7 +1561,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_mass_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_e_flight_guards:(x[7],p[14])->(g[9]) */
+/* dsac_e_flight_guards:(x[7],p[16])->(g[19]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1491,6 +1600,16 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][6]=a1;
   if (res[0]!=0) res[0][7]=a1;
   if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
   return 0;
 }
 
@@ -1581,7 +1700,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_flight_fg:(x[8],pc[37])->(xdot[8],g[9]) */
+/* dsac_e_flight_fg:(x[8],pc[39])->(xdot[8],g[19]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1595,11 +1714,11 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][14];
+  a01=arg[1][16];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][15];
+  a05=arg[1][17];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -1612,13 +1731,13 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][16];
+  a11=arg[1][18];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][17];
+  a12=arg[1][19];
   a13=(a04*a12);
-  a14=arg[1][19];
-  a15=arg[1][20];
+  a14=arg[1][21];
+  a15=arg[1][22];
   a15=(a15*a09);
   a14=(a14+a15);
   a14=(a12*a14);
@@ -1637,31 +1756,31 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a04*a19);
   a18=(a18-a20);
   a13=(a13/a18);
-  a20=arg[1][21];
+  a20=arg[1][23];
   a20=(a20*a02);
-  a21=arg[1][22];
+  a21=arg[1][24];
   a21=(a21*a08);
   a20=(a20-a21);
-  a22=arg[1][23];
+  a22=arg[1][25];
   a22=(a22*a16);
   a20=(a20-a22);
-  a23=arg[1][24];
+  a23=arg[1][26];
   a23=(a23*a02);
   a20=(a20+a23);
-  a23=arg[1][25];
+  a23=arg[1][27];
   a23=(a23*a08);
   a20=(a20-a23);
-  a24=arg[1][26];
+  a24=arg[1][28];
   a24=(a24*a08);
   a24=(a24*a09);
   a20=(a20+a24);
-  a24=arg[1][27];
+  a24=arg[1][29];
   a24=(a24*a06);
   a07=CLIMB_F(cos)(a07);
   a25=casadi_sq(a07);
   a24=(a24*a25);
   a20=(a20+a24);
-  a24=arg[1][28];
+  a24=arg[1][30];
   a24=(a24*a00);
   a24=(a24*a06);
   a24=(a24*a07);
@@ -1677,15 +1796,15 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a24);
   a28=(a11*a02);
   a27=(a27-a28);
-  a28=arg[1][29];
+  a28=arg[1][31];
   a28=(a28*a08);
   a08=(a28*a10);
   a27=(a27+a08);
-  a08=arg[1][30];
+  a08=arg[1][32];
   a29=(a08*a16);
   a29=(a29*a25);
   a27=(a27+a29);
-  a29=arg[1][31];
+  a29=arg[1][33];
   a29=(a29*a00);
   a29=(a29*a16);
   a29=(a29*a07);
@@ -1693,7 +1812,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17*a27);
   a29=(a04*a15);
   a29=(a29/a18);
-  a30=arg[1][32];
+  a30=arg[1][34];
   a01=(a01*a03);
   a30=(a30+a01);
   a26=(a26*a10);
@@ -1705,7 +1824,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08*a25);
   a08=(a08*a10);
   a30=(a30-a08);
-  a08=arg[1][33];
+  a08=arg[1][35];
   a08=(a08*a00);
   a08=(a08*a07);
   a08=(a08*a10);
@@ -1731,7 +1850,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19*a27);
   a12=(a12*a30);
   a19=(a19+a12);
-  a12=arg[1][34];
+  a12=arg[1][36];
   a12=(a12/a18);
   a12=(a12*a20);
   a19=(a19-a12);
@@ -1740,7 +1859,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][6]=a12;
   a12=arg[1][6];
   a12=(a12*a19);
-  a20=arg[1][18];
+  a20=arg[1][20];
   a20=(a20*a19);
   a12=(a12+a20);
   a12=(a12-a21);
@@ -1752,14 +1871,14 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a16);
   a12=(a12-a05);
   a12=(a12-a23);
-  a23=arg[1][35];
+  a23=arg[1][37];
   a19=(a23*a19);
   a19=(a19*a09);
   a12=(a12-a19);
   a23=(a23*a24);
   a23=(a23*a06);
   a12=(a12-a23);
-  a23=arg[1][36];
+  a23=arg[1][38];
   a23=(a23*a07);
   a12=(a12*a23);
   if (res[0]!=0) res[0][7]=a12;
@@ -1788,6 +1907,16 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[1]!=0) res[1][6]=a23;
   if (res[1]!=0) res[1][7]=a23;
   if (res[1]!=0) res[1][8]=a23;
+  if (res[1]!=0) res[1][9]=a23;
+  if (res[1]!=0) res[1][10]=a23;
+  if (res[1]!=0) res[1][11]=a23;
+  if (res[1]!=0) res[1][12]=a23;
+  if (res[1]!=0) res[1][13]=a23;
+  if (res[1]!=0) res[1][14]=a23;
+  if (res[1]!=0) res[1][15]=a23;
+  if (res[1]!=0) res[1][16]=a23;
+  if (res[1]!=0) res[1][17]=a23;
+  if (res[1]!=0) res[1][18]=a23;
   return 0;
 }
 
@@ -1880,7 +2009,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_fg_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_e_flight_rates:(x[7],xdot[7],p[14])->(dg_dt[9]) */
+/* dsac_e_flight_rates:(x[7],xdot[7],p[16])->(dg_dt[19]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1927,6 +2056,16 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][6]=a8;
   if (res[0]!=0) res[0][7]=a8;
   if (res[0]!=0) res[0][8]=a8;
+  if (res[0]!=0) res[0][9]=a8;
+  if (res[0]!=0) res[0][10]=a8;
+  if (res[0]!=0) res[0][11]=a8;
+  if (res[0]!=0) res[0][12]=a8;
+  if (res[0]!=0) res[0][13]=a8;
+  if (res[0]!=0) res[0][14]=a8;
+  if (res[0]!=0) res[0][15]=a8;
+  if (res[0]!=0) res[0][16]=a8;
+  if (res[0]!=0) res[0][17]=a8;
+  if (res[0]!=0) res[0][18]=a8;
   return 0;
 }
 
@@ -2019,7 +2158,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_rates_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_flight_times:(p[14])->(ts_tmax[2]) */
+/* dsac_e_flight_times:(p[16])->(ts_tmax[2]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2119,15 +2258,16 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_times_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_flight_enabled:(x[7],p[14])->(enabled[9]) */
+/* dsac_e_flight_enabled:(x[7],p[16])->(enabled[19]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
   a00=-CLIMB_R(5.0000000000000000e-01);
-  a01=arg[1][12];
+  a01=arg[1][14];
   a00=(a00+a01);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
@@ -2135,89 +2275,188 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][2]=a01;
   if (res[0]!=0) res[0][3]=a00;
   if (res[0]!=0) res[0][4]=a00;
-  a00=arg[1][0];
-  a01=arg[1][1];
-  a02=(a00+a01);
-  a03=arg[0][3];
-  a04=(a02*a03);
-  a05=arg[1][3];
-  a06=(a05*a00);
-  a07=arg[0][2];
-  a08=CLIMB_F(cos)(a07);
-  a09=(a06*a08);
-  a10=arg[1][4];
-  a11=(a10*a01);
-  a12=arg[1][10];
-  a13=arg[0][6];
-  a13=CLIMB_F(sin)(a13);
-  a12=(a12*a13);
-  a13=CLIMB_F(cos)(a12);
-  a14=(a08*a13);
-  a07=CLIMB_F(sin)(a07);
-  a12=CLIMB_F(sin)(a12);
-  a15=(a07*a12);
-  a14=(a14-a15);
-  a14=(a11*a14);
-  a09=(a09-a14);
-  a14=arg[1][2];
-  a15=(a14*a01);
-  a16=(a15*a08);
-  a09=(a09+a16);
-  a16=arg[0][5];
-  a17=(a09*a16);
-  a04=(a04+a17);
-  a03=(a09*a03);
-  a06=(a06*a07);
-  a17=(a07*a13);
-  a08=(a08*a12);
-  a17=(a17+a08);
-  a11=(a11*a17);
-  a06=(a06-a11);
-  a15=(a15*a07);
-  a06=(a06+a15);
-  a15=arg[0][4];
-  a07=(a06*a15);
-  a03=(a03+a07);
-  a07=arg[1][5];
-  a11=arg[1][6];
-  a07=(a07+a11);
-  a05=casadi_sq(a05);
-  a05=(a05*a00);
-  a07=(a07+a05);
-  a05=casadi_sq(a10);
+  a00=CLIMB_R(5.0000000000000000e-01);
+  a02=arg[1][12];
+  a03=casadi_sign(a02);
+  a03=(a00-a03);
+  a04=arg[1][13];
+  a05=arg[0][3];
+  a06=(a04-a05);
+  a03=casadi_fmax(a03,a06);
+  a06=arg[1][0];
+  a07=arg[1][1];
+  a08=(a06+a07);
+  a09=arg[1][5];
+  a10=arg[1][6];
+  a09=(a09+a10);
+  a10=arg[1][3];
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1][4];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1][2];
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-CLIMB_R(2.);
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1][10];
+  a15=arg[0][6];
+  a15=CLIMB_F(sin)(a15);
+  a14=(a14*a15);
+  a15=CLIMB_F(cos)(a14);
+  a13=(a13*a15);
+  a09=(a09+a13);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0][2];
+  a13=CLIMB_F(cos)(a06);
+  a16=(a10*a13);
+  a11=(a11*a07);
+  a17=(a13*a15);
+  a06=CLIMB_F(sin)(a06);
+  a14=CLIMB_F(sin)(a14);
+  a18=(a06*a14);
+  a17=(a17-a18);
+  a17=(a11*a17);
+  a16=(a16-a17);
+  a12=(a12*a07);
+  a07=(a12*a13);
+  a16=(a16+a07);
+  a07=casadi_sq(a16);
+  a07=(a09-a07);
+  a10=(a10*a06);
+  a15=(a06*a15);
+  a13=(a13*a14);
+  a15=(a15+a13);
+  a11=(a11*a15);
+  a10=(a10-a11);
+  a12=(a12*a06);
+  a10=(a10+a12);
+  a12=casadi_sq(a10);
+  a09=(a09-a12);
+  a12=(a08*a09);
+  a08=(a08*a16);
+  a08=(a16*a08);
+  a12=(a12-a08);
+  a07=(a07/a12);
+  a16=(a16*a10);
+  a16=(a16/a12);
+  a10=arg[1][11];
+  a08=(a16/a10);
+  a06=arg[0][4];
+  a11=casadi_sign(a06);
+  a15=(a08*a11);
+  a15=(a07+a15);
+  a13=casadi_fmin(a03,a15);
+  a14=(a05*a15);
+  a09=(a09/a12);
+  a09=(a09/a10);
+  a12=(a16*a11);
+  a12=(a09+a12);
+  a17=(a06*a12);
+  a17=(a17*a11);
+  a11=(a14-a17);
+  a13=casadi_fmin(a13,a11);
+  a18=(-a16);
+  a18=casadi_fabs(a18);
+  a18=(a18/a10);
+  a19=(a07-a18);
+  a13=casadi_fmin(a13,a19);
+  if (res[0]!=0) res[0][5]=a13;
+  a04=(a05-a04);
+  a04=casadi_fmin(a02,a04);
+  a13=(-a06);
+  a20=casadi_fmin(a04,a13);
+  a21=(a07-a08);
+  a22=casadi_fmin(a20,a21);
+  a23=(a05*a21);
+  a24=(a09-a16);
+  a25=(a06*a24);
+  a23=(a23+a25);
+  a22=casadi_fmin(a22,a23);
+  a18=(a18-a07);
+  a22=casadi_fmin(a22,a18);
+  if (res[0]!=0) res[0][6]=a22;
+  a22=casadi_fmin(a04,a06);
+  a07=(a07+a08);
+  a08=casadi_fmin(a22,a07);
+  a26=(a05*a07);
+  a16=(a16+a09);
+  a09=(a06*a16);
+  a27=(a26-a09);
+  a08=casadi_fmin(a08,a27);
+  a08=casadi_fmin(a08,a18);
+  if (res[0]!=0) res[0][7]=a08;
+  a08=casadi_fmin(a20,a24);
+  a28=(-a23);
+  a08=casadi_fmin(a08,a28);
+  a01=(a01+a02);
   a05=(a05*a01);
-  a07=(a07+a05);
-  a05=casadi_sq(a14);
-  a05=(a05*a01);
-  a07=(a07+a05);
-  a05=-CLIMB_R(2.);
-  a05=(a05*a10);
-  a05=(a05*a14);
-  a05=(a05*a01);
-  a05=(a05*a13);
-  a07=(a07+a05);
-  a05=(a07*a16);
-  a03=(a03+a05);
-  a03=(a03/a07);
-  a09=(a09*a03);
-  a04=(a04-a09);
-  a02=(a02*a15);
-  a16=(a06*a16);
-  a02=(a02+a16);
-  a06=(a06*a03);
-  a02=(a02-a06);
-  a06=arg[1][11];
-  a02=(a02/a06);
-  a06=(a04-a02);
-  a03=(a04+a02);
-  a06=casadi_fmin(a06,a03);
-  if (res[0]!=0) res[0][5]=a06;
-  a06=(-a04);
-  if (res[0]!=0) res[0][6]=a06;
-  a03=(-a03);
-  if (res[0]!=0) res[0][7]=a03;
-  a02=(a02-a04);
-  if (res[0]!=0) res[0][8]=a02;
+  a01=(a05*a21);
+  a25=(a25+a01);
+  a08=casadi_fmin(a08,a25);
+  a08=casadi_fmin(a08,a18);
+  if (res[0]!=0) res[0][8]=a08;
+  a08=casadi_fmin(a22,a16);
+  a26=(a09-a26);
+  a08=casadi_fmin(a08,a26);
+  a01=(a05*a07);
+  a02=(a01-a09);
+  a08=casadi_fmin(a08,a02);
+  a08=casadi_fmin(a08,a18);
+  if (res[0]!=0) res[0][9]=a08;
+  a10=(CLIMB_R(1.)/a10);
+  a20=casadi_fmin(a20,a10);
+  a20=casadi_fmin(a20,a24);
+  a25=(-a25);
+  a20=casadi_fmin(a20,a25);
+  if (res[0]!=0) res[0][10]=a20;
+  a22=casadi_fmin(a22,a10);
+  a22=casadi_fmin(a22,a16);
+  a09=(a09-a01);
+  a22=casadi_fmin(a22,a09);
+  if (res[0]!=0) res[0][11]=a22;
+  a22=casadi_fmin(a04,a15);
+  a22=casadi_fmin(a22,a11);
+  a22=casadi_fmin(a22,a19);
+  if (res[0]!=0) res[0][12]=a22;
+  a04=casadi_fmin(a04,a12);
+  a14=(a17-a14);
+  a04=casadi_fmin(a04,a14);
+  a05=(a05*a15);
+  a05=(a05-a17);
+  a04=casadi_fmin(a04,a05);
+  a04=casadi_fmin(a04,a19);
+  if (res[0]!=0) res[0][13]=a04;
+  a14=casadi_fmin(a03,a14);
+  a04=casadi_sign(a10);
+  a00=(a00-a04);
+  a14=casadi_fmin(a14,a00);
+  if (res[0]!=0) res[0][14]=a14;
+  a13=casadi_fmin(a03,a13);
+  a14=casadi_fmin(a13,a10);
+  a14=casadi_fmin(a14,a24);
+  a14=casadi_fmin(a14,a28);
+  if (res[0]!=0) res[0][15]=a14;
+  a13=casadi_fmin(a13,a21);
+  a13=casadi_fmin(a13,a23);
+  a13=casadi_fmin(a13,a18);
+  if (res[0]!=0) res[0][16]=a13;
+  a03=casadi_fmin(a03,a06);
+  a10=casadi_fmin(a03,a10);
+  a10=casadi_fmin(a10,a16);
+  a10=casadi_fmin(a10,a26);
+  if (res[0]!=0) res[0][17]=a10;
+  a03=casadi_fmin(a03,a07);
+  a03=casadi_fmin(a03,a27);
+  a03=casadi_fmin(a03,a18);
+  if (res[0]!=0) res[0][18]=a03;
   return 0;
 }
 
@@ -2308,7 +2547,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_flight_enabled_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_e_stance_pre:(p[14])->(c[22]) */
+/* dsac_e_stance_pre:(p[16])->(c[22]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2496,7 +2735,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_pre_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_stance_f:(x[8],pc[36])->(xdot[8]) */
+/* dsac_e_stance_f:(x[8],pc[38])->(xdot[8]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2511,16 +2750,16 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=CLIMB_R(0.);
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
-  a01=arg[1][14];
+  a01=arg[1][16];
   a02=arg[0][2];
   a03=CLIMB_F(sin)(a02);
   a01=(a01*a03);
-  a04=arg[1][15];
+  a04=arg[1][17];
   a05=arg[0][6];
   a06=CLIMB_F(sin)(a05);
   a04=(a04*a06);
   a01=(a01-a04);
-  a07=arg[1][16];
+  a07=arg[1][18];
   a08=arg[1][10];
   a08=(a08*a06);
   a09=CLIMB_F(cos)(a08);
@@ -2531,29 +2770,29 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10+a02);
   a07=(a07*a10);
   a01=(a01-a07);
-  a10=arg[1][17];
+  a10=arg[1][19];
   a10=(a10*a03);
   a01=(a01+a10);
-  a10=arg[1][18];
+  a10=arg[1][20];
   a10=(a10*a06);
   a01=(a01-a10);
-  a03=arg[1][19];
+  a03=arg[1][21];
   a03=(a03*a06);
   a03=(a03*a09);
   a01=(a01+a03);
-  a03=arg[1][20];
+  a03=arg[1][22];
   a03=(a03*a08);
   a05=CLIMB_F(cos)(a05);
   a06=casadi_sq(a05);
   a03=(a03*a06);
   a01=(a01+a03);
-  a03=arg[1][21];
+  a03=arg[1][23];
   a03=(a03*a00);
   a03=(a03*a08);
   a03=(a03*a05);
   a01=(a01+a03);
-  a03=arg[1][23];
-  a06=arg[1][24];
+  a03=arg[1][25];
+  a06=arg[1][26];
   a06=(a06*a09);
   a03=(a03+a06);
   a01=(a01/a03);
@@ -2561,12 +2800,12 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a03;
   a03=arg[1][9];
   if (res[0]!=0) res[0][6]=a03;
-  a03=arg[1][25];
+  a03=arg[1][27];
   a06=(a03*a01);
   a06=(a06*a09);
   a09=arg[1][6];
   a09=(a09*a01);
-  a02=arg[1][22];
+  a02=arg[1][24];
   a02=(a02*a01);
   a09=(a09+a02);
   a09=(a09+a04);
@@ -2577,7 +2816,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03*a00);
   a03=(a03*a08);
   a06=(a06-a03);
-  a03=arg[1][26];
+  a03=arg[1][28];
   a03=(a03*a05);
   a06=(a06*a03);
   if (res[0]!=0) res[0][7]=a06;
@@ -2671,7 +2910,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_f_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_e_stance_jac:(x[7],p[14])->(df_dx[7x7]) */
+/* dsac_e_stance_jac:(x[7],p[16])->(df_dx[7x7]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2953,7 +3192,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_jac_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_e_stance_mass:(x[7],p[14])->(M[3x3]) */
+/* dsac_e_stance_mass:(x[7],p[16])->(M[3x3]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3112,7 +3351,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_mass_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_e_stance_guards:(x[7],p[14])->(g[13]) */
+/* dsac_e_stance_guards:(x[7],p[16])->(g[13]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3417,7 +3656,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_guards_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_stance_fg:(x[8],pc[36])->(xdot[8],g[13]) */
+/* dsac_e_stance_fg:(x[8],pc[38])->(xdot[8],g[13]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -3433,16 +3672,16 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=CLIMB_R(0.);
   if (res[0]!=0) res[0][3]=a01;
   if (res[0]!=0) res[0][4]=a01;
-  a01=arg[1][14];
+  a01=arg[1][16];
   a02=arg[0][2];
   a03=CLIMB_F(sin)(a02);
   a01=(a01*a03);
-  a04=arg[1][15];
+  a04=arg[1][17];
   a05=arg[0][6];
   a06=CLIMB_F(sin)(a05);
   a04=(a04*a06);
   a01=(a01-a04);
-  a07=arg[1][16];
+  a07=arg[1][18];
   a08=arg[1][10];
   a08=(a08*a06);
   a09=CLIMB_F(cos)(a08);
@@ -3453,29 +3692,29 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10+a11);
   a07=(a07*a10);
   a01=(a01-a07);
-  a11=arg[1][17];
+  a11=arg[1][19];
   a11=(a11*a03);
   a01=(a01+a11);
-  a11=arg[1][18];
+  a11=arg[1][20];
   a11=(a11*a06);
   a01=(a01-a11);
-  a12=arg[1][19];
+  a12=arg[1][21];
   a12=(a12*a06);
   a12=(a12*a09);
   a01=(a01+a12);
-  a12=arg[1][20];
+  a12=arg[1][22];
   a12=(a12*a08);
   a05=CLIMB_F(cos)(a05);
   a13=casadi_sq(a05);
   a12=(a12*a13);
   a01=(a01+a12);
-  a12=arg[1][21];
+  a12=arg[1][23];
   a12=(a12*a00);
   a12=(a12*a08);
   a12=(a12*a05);
   a01=(a01+a12);
-  a12=arg[1][23];
-  a14=arg[1][24];
+  a12=arg[1][25];
+  a14=arg[1][26];
   a14=(a14*a09);
   a12=(a12+a14);
   a01=(a01/a12);
@@ -3483,12 +3722,12 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a14;
   a14=arg[1][9];
   if (res[0]!=0) res[0][6]=a14;
-  a14=arg[1][25];
+  a14=arg[1][27];
   a15=(a14*a01);
   a15=(a15*a09);
   a16=arg[1][6];
   a16=(a16*a01);
-  a17=arg[1][22];
+  a17=arg[1][24];
   a17=(a17*a01);
   a16=(a16+a17);
   a16=(a16+a04);
@@ -3499,7 +3738,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14*a16);
   a14=(a14*a08);
   a15=(a15-a14);
-  a14=arg[1][26];
+  a14=arg[1][28];
   a14=(a14*a05);
   a15=(a15*a14);
   if (res[0]!=0) res[0][7]=a15;
@@ -3522,15 +3761,15 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a15=(a15+a17);
   if (res[1]!=0) res[1][3]=a15;
   if (res[1]!=0) res[1][4]=a06;
-  a15=arg[1][27];
+  a15=arg[1][29];
   a17=(a15*a02);
-  a11=arg[1][28];
+  a11=arg[1][30];
   a09=(a02*a09);
   a08=(a03*a08);
   a09=(a09-a08);
   a08=(a11*a09);
   a17=(a17-a08);
-  a08=arg[1][29];
+  a08=arg[1][31];
   a07=(a08*a02);
   a17=(a17+a07);
   a07=(a17*a01);
@@ -3542,15 +3781,15 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a16=(a08*a16);
   a19=(a16*a03);
   a04=(a04-a19);
-  a19=arg[1][30];
+  a19=arg[1][32];
   a19=(a19*a06);
   a06=(a19*a09);
   a04=(a04+a06);
-  a06=arg[1][31];
+  a06=arg[1][33];
   a20=(a06*a10);
   a20=(a20*a13);
   a04=(a04+a20);
-  a20=arg[1][32];
+  a20=arg[1][34];
   a20=(a20*a00);
   a20=(a20*a10);
   a20=(a20*a05);
@@ -3558,7 +3797,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a07=(a07-a04);
   if (res[1]!=0) res[1][5]=a07;
   a04=CLIMB_R(5.0000000000000000e-01);
-  a20=arg[1][33];
+  a20=arg[1][35];
   a12=(a20*a12);
   a15=(a15*a03);
   a11=(a11*a10);
@@ -3583,7 +3822,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(a20+a04);
   a04=(a07*a04);
   a15=(a15*a01);
-  a01=arg[1][34];
+  a01=arg[1][36];
   a18=(a18*a02);
   a01=(a01+a18);
   a14=(a14*a09);
@@ -3595,7 +3834,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a06=(a06*a13);
   a06=(a06*a09);
   a01=(a01-a06);
-  a06=arg[1][35];
+  a06=arg[1][37];
   a06=(a06*a00);
   a06=(a06*a05);
   a06=(a06*a09);
@@ -3708,7 +3947,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_fg_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_e_stance_rates:(x[7],xdot[7],p[14])->(dg_dt[13]) */
+/* dsac_e_stance_rates:(x[7],xdot[7],p[16])->(dg_dt[13]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4434,7 +4673,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_rates_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_stance_times:(p[14])->(ts_tmax[2]) */
+/* dsac_e_stance_times:(p[16])->(ts_tmax[2]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4534,7 +4773,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_times_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_stance_contact:(x[7],p[14])->(nt[2]) */
+/* dsac_e_stance_contact:(x[7],p[16])->(nt[2]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4788,7 +5027,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_contact_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_e_stance_enabled:(x[7],p[14])->(enabled[13]) */
+/* dsac_e_stance_enabled:(x[7],p[16])->(enabled[13]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -4796,7 +5035,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   a00=-CLIMB_R(5.0000000000000000e-01);
-  a01=arg[1][12];
+  a01=arg[1][14];
   a01=(a00+a01);
   if (res[0]!=0) res[0][0]=a01;
   if (res[0]!=0) res[0][1]=a01;
@@ -4808,7 +5047,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=arg[1][11];
   a02=(CLIMB_R(1.)/a01);
   a03=-CLIMB_R(1.5000000000000000e+00);
-  a04=arg[1][13];
+  a04=arg[1][15];
   a03=(a03+a04);
   a03=casadi_fmin(a02,a03);
   if (res[0]!=0) res[0][6]=a03;
@@ -4986,7 +5225,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_enabled_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_pre:(p[14])->(c[24]) */
+/* dsac_e_stance_slip_pos_pre:(p[16])->(c[24]) */
 static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -5181,7 +5420,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_pre_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_f:(x[8],pc[38])->(xdot[8]) */
+/* dsac_e_stance_slip_pos_f:(x[8],pc[40])->(xdot[8]) */
 static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -5196,11 +5435,11 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][14];
+  a01=arg[1][16];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][15];
+  a05=arg[1][17];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -5213,18 +5452,18 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][16];
+  a11=arg[1][18];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][17];
-  a13=arg[1][18];
+  a12=arg[1][19];
+  a13=arg[1][20];
   a14=casadi_sq(a04);
   a13=(a13+a14);
   a13=CLIMB_F(sqrt)(a13);
   a14=(a12/a13);
   a15=(a04*a14);
-  a16=arg[1][20];
-  a17=arg[1][21];
+  a16=arg[1][22];
+  a17=arg[1][23];
   a17=(a17*a09);
   a16=(a16+a17);
   a17=(a04/a13);
@@ -5240,7 +5479,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a21=(a21-a22);
   a22=casadi_sq(a21);
   a20=(a20+a22);
-  a22=arg[1][22];
+  a22=arg[1][24];
   a20=(a20+a22);
   a22=(a14*a17);
   a23=casadi_sq(a22);
@@ -5341,24 +5580,24 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11*a19);
   a35=(a11*a02);
   a34=(a34-a35);
-  a35=arg[1][23];
+  a35=arg[1][25];
   a35=(a35*a08);
   a36=(a35*a10);
   a34=(a34+a36);
-  a36=arg[1][24];
+  a36=arg[1][26];
   a37=(a36*a25);
   a07=CLIMB_F(cos)(a07);
   a38=casadi_sq(a07);
   a37=(a37*a38);
   a34=(a34+a37);
-  a37=arg[1][25];
+  a37=arg[1][27];
   a37=(a37*a00);
   a37=(a37*a25);
   a37=(a37*a07);
   a34=(a34+a37);
   a04=(a04*a34);
   a24=(a24/a27);
-  a37=arg[1][26];
+  a37=arg[1][28];
   a01=(a01*a03);
   a37=(a37+a01);
   a33=(a33*a10);
@@ -5370,7 +5609,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a36=(a36*a38);
   a36=(a36*a10);
   a37=(a37-a36);
-  a36=arg[1][27];
+  a36=arg[1][29];
   a36=(a36*a00);
   a36=(a36*a07);
   a36=(a36*a10);
@@ -5378,29 +5617,29 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a24=(a24*a37);
   a04=(a04+a24);
   a16=(a16/a27);
-  a24=arg[1][28];
+  a24=arg[1][30];
   a24=(a24*a02);
-  a36=arg[1][29];
+  a36=arg[1][31];
   a36=(a36*a08);
   a24=(a24-a36);
-  a35=arg[1][30];
+  a35=arg[1][32];
   a35=(a35*a25);
   a24=(a24-a35);
-  a11=arg[1][31];
+  a11=arg[1][33];
   a11=(a11*a02);
   a24=(a24+a11);
-  a11=arg[1][32];
+  a11=arg[1][34];
   a11=(a11*a08);
   a24=(a24-a11);
-  a02=arg[1][33];
+  a02=arg[1][35];
   a02=(a02*a08);
   a02=(a02*a09);
   a24=(a24+a02);
-  a02=arg[1][34];
+  a02=arg[1][36];
   a02=(a02*a06);
   a02=(a02*a38);
   a24=(a24+a02);
-  a02=arg[1][35];
+  a02=arg[1][37];
   a02=(a02*a00);
   a02=(a02*a06);
   a02=(a02*a07);
@@ -5442,12 +5681,12 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a13;
   a13=arg[1][9];
   if (res[0]!=0) res[0][6]=a13;
-  a13=arg[1][36];
+  a13=arg[1][38];
   a14=(a13*a04);
   a14=(a14*a09);
   a09=arg[1][6];
   a09=(a09*a04);
-  a26=arg[1][19];
+  a26=arg[1][21];
   a26=(a26*a04);
   a09=(a09+a26);
   a09=(a09+a36);
@@ -5463,7 +5702,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a13=(a13*a19);
   a13=(a13*a06);
   a14=(a14-a13);
-  a13=arg[1][37];
+  a13=arg[1][39];
   a13=(a13*a07);
   a14=(a14*a13);
   if (res[0]!=0) res[0][7]=a14;
@@ -5557,7 +5796,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_f_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_jac:(x[7],p[14])->(df_dx[7x7]) */
+/* dsac_e_stance_slip_pos_jac:(x[7],p[16])->(df_dx[7x7]) */
 static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -6703,7 +6942,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_mass:(x[7],p[14])->(M[3x3]) */
+/* dsac_e_stance_slip_pos_mass:(x[7],p[16])->(M[3x3]) */
 static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -6862,7 +7101,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_mass_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_guards:(x[7],p[14])->(g[9]) */
+/* dsac_e_stance_slip_pos_guards:(x[7],p[16])->(g[9]) */
 static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -7242,7 +7481,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_guards_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -7263,7 +7502,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_guards_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_fg:(x[8],pc[38])->(xdot[8],g[9]) */
+/* dsac_e_stance_slip_pos_fg:(x[8],pc[40])->(xdot[8],g[9]) */
 static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -7278,11 +7517,11 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a01=arg[0][5];
   if (res[0]!=0) res[0][2]=a01;
-  a02=arg[1][14];
+  a02=arg[1][16];
   a03=arg[0][2];
   a04=CLIMB_F(cos)(a03);
   a05=(a02*a04);
-  a06=arg[1][15];
+  a06=arg[1][17];
   a07=arg[1][10];
   a08=arg[0][6];
   a09=CLIMB_F(sin)(a08);
@@ -7295,18 +7534,18 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11-a12);
   a12=(a06*a11);
   a05=(a05-a12);
-  a12=arg[1][16];
+  a12=arg[1][18];
   a13=(a12*a04);
   a05=(a05+a13);
-  a13=arg[1][17];
-  a14=arg[1][18];
+  a13=arg[1][19];
+  a14=arg[1][20];
   a15=casadi_sq(a05);
   a14=(a14+a15);
   a14=CLIMB_F(sqrt)(a14);
   a15=(a13/a14);
   a16=(a05*a15);
-  a17=arg[1][20];
-  a18=arg[1][21];
+  a17=arg[1][22];
+  a18=arg[1][23];
   a18=(a18*a10);
   a17=(a17+a18);
   a18=(a05/a14);
@@ -7322,7 +7561,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a22=(a22-a23);
   a23=casadi_sq(a22);
   a21=(a21+a23);
-  a23=arg[1][22];
+  a23=arg[1][24];
   a21=(a21+a23);
   a23=(a15*a18);
   a24=casadi_sq(a23);
@@ -7423,24 +7662,24 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12*a20);
   a36=(a12*a03);
   a35=(a35-a36);
-  a36=arg[1][23];
+  a36=arg[1][25];
   a36=(a36*a09);
   a37=(a36*a11);
   a35=(a35+a37);
-  a37=arg[1][24];
+  a37=arg[1][26];
   a38=(a37*a26);
   a08=CLIMB_F(cos)(a08);
   a39=casadi_sq(a08);
   a38=(a38*a39);
   a35=(a35+a38);
-  a38=arg[1][25];
+  a38=arg[1][27];
   a38=(a38*a01);
   a38=(a38*a26);
   a38=(a38*a08);
   a35=(a35+a38);
   a05=(a05*a35);
   a25=(a25/a28);
-  a38=arg[1][26];
+  a38=arg[1][28];
   a02=(a02*a04);
   a38=(a38+a02);
   a34=(a34*a11);
@@ -7452,7 +7691,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37*a39);
   a37=(a37*a11);
   a38=(a38-a37);
-  a37=arg[1][27];
+  a37=arg[1][29];
   a37=(a37*a01);
   a37=(a37*a08);
   a37=(a37*a11);
@@ -7460,29 +7699,29 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(a25*a38);
   a05=(a05+a25);
   a17=(a17/a28);
-  a25=arg[1][28];
+  a25=arg[1][30];
   a25=(a25*a03);
-  a37=arg[1][29];
+  a37=arg[1][31];
   a37=(a37*a09);
   a25=(a25-a37);
-  a36=arg[1][30];
+  a36=arg[1][32];
   a36=(a36*a26);
   a25=(a25-a36);
-  a12=arg[1][31];
+  a12=arg[1][33];
   a12=(a12*a03);
   a25=(a25+a12);
-  a12=arg[1][32];
+  a12=arg[1][34];
   a12=(a12*a09);
   a25=(a25-a12);
-  a04=arg[1][33];
+  a04=arg[1][35];
   a04=(a04*a09);
   a04=(a04*a10);
   a25=(a25+a04);
-  a04=arg[1][34];
+  a04=arg[1][36];
   a04=(a04*a07);
   a04=(a04*a39);
   a25=(a25+a04);
-  a04=arg[1][35];
+  a04=arg[1][37];
   a04=(a04*a01);
   a04=(a04*a07);
   a04=(a04*a08);
@@ -7524,12 +7763,12 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a14;
   a14=arg[1][9];
   if (res[0]!=0) res[0][6]=a14;
-  a14=arg[1][36];
+  a14=arg[1][38];
   a15=(a14*a05);
   a15=(a15*a10);
   a10=arg[1][6];
   a10=(a10*a05);
-  a21=arg[1][19];
+  a21=arg[1][21];
   a21=(a21*a05);
   a10=(a10+a21);
   a10=(a10+a37);
@@ -7545,7 +7784,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14*a20);
   a14=(a14*a07);
   a15=(a15-a14);
-  a14=arg[1][37];
+  a14=arg[1][39];
   a14=(a14*a08);
   a15=(a15*a14);
   if (res[0]!=0) res[0][7]=a15;
@@ -7643,7 +7882,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_fg_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_fg_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
-    case 1: return casadi_s7;
+    case 1: return casadi_s14;
     default: return 0;
   }
 }
@@ -7664,7 +7903,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_fg_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_rates:(x[7],xdot[7],p[14])->(dg_dt[9]) */
+/* dsac_e_stance_slip_pos_rates:(x[7],xdot[7],p[16])->(dg_dt[9]) */
 static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8447,7 +8686,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_rates_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_rates_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -8468,7 +8707,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_rates_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_times:(p[14])->(ts_tmax[2]) */
+/* dsac_e_stance_slip_pos_times:(p[16])->(ts_tmax[2]) */
 static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8568,7 +8807,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_times_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_contact:(x[7],p[14])->(nt[2]) */
+/* dsac_e_stance_slip_pos_contact:(x[7],p[16])->(nt[2]) */
 static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8951,7 +9190,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_contact_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_e_stance_slip_pos_enabled:(x[7],p[14])->(enabled[9]) */
+/* dsac_e_stance_slip_pos_enabled:(x[7],p[16])->(enabled[9]) */
 static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -8961,7 +9200,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42;
   a00=-CLIMB_R(5.0000000000000000e-01);
-  a01=arg[1][12];
+  a01=arg[1][14];
   a00=(a00+a01);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
@@ -9338,7 +9577,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_enabled_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -9359,7 +9598,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_pos_enabled_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_pre:(p[14])->(c[24]) */
+/* dsac_e_stance_slip_neg_pre:(p[16])->(c[24]) */
 static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -9554,7 +9793,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_pre_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_f:(x[8],pc[38])->(xdot[8]) */
+/* dsac_e_stance_slip_neg_f:(x[8],pc[40])->(xdot[8]) */
 static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -9569,11 +9808,11 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[0][5];
   if (res[0]!=0) res[0][2]=a00;
-  a01=arg[1][14];
+  a01=arg[1][16];
   a02=arg[0][2];
   a03=CLIMB_F(cos)(a02);
   a04=(a01*a03);
-  a05=arg[1][15];
+  a05=arg[1][17];
   a06=arg[1][10];
   a07=arg[0][6];
   a08=CLIMB_F(sin)(a07);
@@ -9586,18 +9825,18 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10-a11);
   a11=(a05*a10);
   a04=(a04-a11);
-  a11=arg[1][16];
+  a11=arg[1][18];
   a12=(a11*a03);
   a04=(a04+a12);
-  a12=arg[1][17];
-  a13=arg[1][18];
+  a12=arg[1][19];
+  a13=arg[1][20];
   a14=casadi_sq(a04);
   a13=(a13+a14);
   a13=CLIMB_F(sqrt)(a13);
   a14=(a12/a13);
   a15=(a04*a14);
-  a16=arg[1][20];
-  a17=arg[1][21];
+  a16=arg[1][22];
+  a17=arg[1][23];
   a17=(a17*a09);
   a16=(a16+a17);
   a17=(a04/a13);
@@ -9613,7 +9852,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a21=(a21-a22);
   a22=casadi_sq(a21);
   a20=(a20+a22);
-  a22=arg[1][22];
+  a22=arg[1][24];
   a20=(a20+a22);
   a22=(a14*a17);
   a23=casadi_sq(a22);
@@ -9714,24 +9953,24 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11*a19);
   a35=(a11*a02);
   a34=(a34-a35);
-  a35=arg[1][23];
+  a35=arg[1][25];
   a35=(a35*a08);
   a36=(a35*a10);
   a34=(a34+a36);
-  a36=arg[1][24];
+  a36=arg[1][26];
   a37=(a36*a25);
   a07=CLIMB_F(cos)(a07);
   a38=casadi_sq(a07);
   a37=(a37*a38);
   a34=(a34+a37);
-  a37=arg[1][25];
+  a37=arg[1][27];
   a37=(a37*a00);
   a37=(a37*a25);
   a37=(a37*a07);
   a34=(a34+a37);
   a04=(a04*a34);
   a24=(a24/a27);
-  a37=arg[1][26];
+  a37=arg[1][28];
   a01=(a01*a03);
   a37=(a37+a01);
   a33=(a33*a10);
@@ -9743,7 +9982,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a36=(a36*a38);
   a36=(a36*a10);
   a37=(a37-a36);
-  a36=arg[1][27];
+  a36=arg[1][29];
   a36=(a36*a00);
   a36=(a36*a07);
   a36=(a36*a10);
@@ -9751,29 +9990,29 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a24=(a24*a37);
   a04=(a04+a24);
   a16=(a16/a27);
-  a24=arg[1][28];
+  a24=arg[1][30];
   a24=(a24*a02);
-  a36=arg[1][29];
+  a36=arg[1][31];
   a36=(a36*a08);
   a24=(a24-a36);
-  a35=arg[1][30];
+  a35=arg[1][32];
   a35=(a35*a25);
   a24=(a24-a35);
-  a11=arg[1][31];
+  a11=arg[1][33];
   a11=(a11*a02);
   a24=(a24+a11);
-  a11=arg[1][32];
+  a11=arg[1][34];
   a11=(a11*a08);
   a24=(a24-a11);
-  a02=arg[1][33];
+  a02=arg[1][35];
   a02=(a02*a08);
   a02=(a02*a09);
   a24=(a24+a02);
-  a02=arg[1][34];
+  a02=arg[1][36];
   a02=(a02*a06);
   a02=(a02*a38);
   a24=(a24+a02);
-  a02=arg[1][35];
+  a02=arg[1][37];
   a02=(a02*a00);
   a02=(a02*a06);
   a02=(a02*a07);
@@ -9815,12 +10054,12 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a13;
   a13=arg[1][9];
   if (res[0]!=0) res[0][6]=a13;
-  a13=arg[1][36];
+  a13=arg[1][38];
   a14=(a13*a04);
   a14=(a14*a09);
   a09=arg[1][6];
   a09=(a09*a04);
-  a22=arg[1][19];
+  a22=arg[1][21];
   a22=(a22*a04);
   a09=(a09+a22);
   a09=(a09+a36);
@@ -9836,7 +10075,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a13=(a13*a19);
   a13=(a13*a06);
   a14=(a14-a13);
-  a13=arg[1][37];
+  a13=arg[1][39];
   a13=(a13*a07);
   a14=(a14*a13);
   if (res[0]!=0) res[0][7]=a14;
@@ -9930,7 +10169,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_f_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_jac:(x[7],p[14])->(df_dx[7x7]) */
+/* dsac_e_stance_slip_neg_jac:(x[7],p[16])->(df_dx[7x7]) */
 static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -11076,7 +11315,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_mass:(x[7],p[14])->(M[3x3]) */
+/* dsac_e_stance_slip_neg_mass:(x[7],p[16])->(M[3x3]) */
 static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -11235,7 +11474,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_mass_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_guards:(x[7],p[14])->(g[9]) */
+/* dsac_e_stance_slip_neg_guards:(x[7],p[16])->(g[9]) */
 static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -11615,7 +11854,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_guards_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -11636,7 +11875,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_guards_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_fg:(x[8],pc[38])->(xdot[8],g[9]) */
+/* dsac_e_stance_slip_neg_fg:(x[8],pc[40])->(xdot[8],g[9]) */
 static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -11651,11 +11890,11 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a00;
   a01=arg[0][5];
   if (res[0]!=0) res[0][2]=a01;
-  a02=arg[1][14];
+  a02=arg[1][16];
   a03=arg[0][2];
   a04=CLIMB_F(cos)(a03);
   a05=(a02*a04);
-  a06=arg[1][15];
+  a06=arg[1][17];
   a07=arg[1][10];
   a08=arg[0][6];
   a09=CLIMB_F(sin)(a08);
@@ -11668,18 +11907,18 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11-a12);
   a12=(a06*a11);
   a05=(a05-a12);
-  a12=arg[1][16];
+  a12=arg[1][18];
   a13=(a12*a04);
   a05=(a05+a13);
-  a13=arg[1][17];
-  a14=arg[1][18];
+  a13=arg[1][19];
+  a14=arg[1][20];
   a15=casadi_sq(a05);
   a14=(a14+a15);
   a14=CLIMB_F(sqrt)(a14);
   a15=(a13/a14);
   a16=(a05*a15);
-  a17=arg[1][20];
-  a18=arg[1][21];
+  a17=arg[1][22];
+  a18=arg[1][23];
   a18=(a18*a10);
   a17=(a17+a18);
   a18=(a05/a14);
@@ -11695,7 +11934,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a22=(a22-a23);
   a23=casadi_sq(a22);
   a21=(a21+a23);
-  a23=arg[1][22];
+  a23=arg[1][24];
   a21=(a21+a23);
   a23=(a15*a18);
   a24=casadi_sq(a23);
@@ -11796,24 +12035,24 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12*a20);
   a36=(a12*a03);
   a35=(a35-a36);
-  a36=arg[1][23];
+  a36=arg[1][25];
   a36=(a36*a09);
   a37=(a36*a11);
   a35=(a35+a37);
-  a37=arg[1][24];
+  a37=arg[1][26];
   a38=(a37*a26);
   a08=CLIMB_F(cos)(a08);
   a39=casadi_sq(a08);
   a38=(a38*a39);
   a35=(a35+a38);
-  a38=arg[1][25];
+  a38=arg[1][27];
   a38=(a38*a01);
   a38=(a38*a26);
   a38=(a38*a08);
   a35=(a35+a38);
   a05=(a05*a35);
   a25=(a25/a28);
-  a38=arg[1][26];
+  a38=arg[1][28];
   a02=(a02*a04);
   a38=(a38+a02);
   a34=(a34*a11);
@@ -11825,7 +12064,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37*a39);
   a37=(a37*a11);
   a38=(a38-a37);
-  a37=arg[1][27];
+  a37=arg[1][29];
   a37=(a37*a01);
   a37=(a37*a08);
   a37=(a37*a11);
@@ -11833,29 +12072,29 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(a25*a38);
   a05=(a05+a25);
   a17=(a17/a28);
-  a25=arg[1][28];
+  a25=arg[1][30];
   a25=(a25*a03);
-  a37=arg[1][29];
+  a37=arg[1][31];
   a37=(a37*a09);
   a25=(a25-a37);
-  a36=arg[1][30];
+  a36=arg[1][32];
   a36=(a36*a26);
   a25=(a25-a36);
-  a12=arg[1][31];
+  a12=arg[1][33];
   a12=(a12*a03);
   a25=(a25+a12);
-  a12=arg[1][32];
+  a12=arg[1][34];
   a12=(a12*a09);
   a25=(a25-a12);
-  a04=arg[1][33];
+  a04=arg[1][35];
   a04=(a04*a09);
   a04=(a04*a10);
   a25=(a25+a04);
-  a04=arg[1][34];
+  a04=arg[1][36];
   a04=(a04*a07);
   a04=(a04*a39);
   a25=(a25+a04);
-  a04=arg[1][35];
+  a04=arg[1][37];
   a04=(a04*a01);
   a04=(a04*a07);
   a04=(a04*a08);
@@ -11897,12 +12136,12 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][5]=a14;
   a14=arg[1][9];
   if (res[0]!=0) res[0][6]=a14;
-  a14=arg[1][36];
+  a14=arg[1][38];
   a15=(a14*a05);
   a15=(a15*a10);
   a10=arg[1][6];
   a10=(a10*a05);
-  a21=arg[1][19];
+  a21=arg[1][21];
   a21=(a21*a05);
   a10=(a10+a21);
   a10=(a10+a37);
@@ -11918,7 +12157,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14*a20);
   a14=(a14*a07);
   a15=(a15-a14);
-  a14=arg[1][37];
+  a14=arg[1][39];
   a14=(a14*a08);
   a15=(a15*a14);
   if (res[0]!=0) res[0][7]=a15;
@@ -12016,7 +12255,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_fg_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_fg_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s2;
-    case 1: return casadi_s7;
+    case 1: return casadi_s14;
     default: return 0;
   }
 }
@@ -12037,7 +12276,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_fg_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_rates:(x[7],xdot[7],p[14])->(dg_dt[9]) */
+/* dsac_e_stance_slip_neg_rates:(x[7],xdot[7],p[16])->(dg_dt[9]) */
 static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -12820,7 +13059,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_rates_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_rates_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -12841,7 +13080,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_rates_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_times:(p[14])->(ts_tmax[2]) */
+/* dsac_e_stance_slip_neg_times:(p[16])->(ts_tmax[2]) */
 static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -12941,7 +13180,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_times_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_contact:(x[7],p[14])->(nt[2]) */
+/* dsac_e_stance_slip_neg_contact:(x[7],p[16])->(nt[2]) */
 static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -13323,7 +13562,7 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_contact_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_e_stance_slip_neg_enabled:(x[7],p[14])->(enabled[9]) */
+/* dsac_e_stance_slip_neg_enabled:(x[7],p[16])->(enabled[9]) */
 static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -13333,7 +13572,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41;
   a00=-CLIMB_R(5.0000000000000000e-01);
-  a01=arg[1][12];
+  a01=arg[1][14];
   a00=(a00+a01);
   if (res[0]!=0) res[0][0]=a00;
   if (res[0]!=0) res[0][1]=a00;
@@ -13709,7 +13948,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_enabled_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -13730,8 +13969,2199 @@ CASADI_SYMBOL_EXPORT int dsac_e_stance_slip_neg_enabled_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_e_guard_body_touches_far_wall_in_flight_jac:(x[7],p[14])->(dg_dx[1x7]) */
+/* dsac_e_flight_bounced_pre:(p[16])->(c[23]) */
 static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=arg[0][3];
+  a01=arg[0][0];
+  a02=(a00*a01);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[0][4];
+  a03=arg[0][1];
+  a04=(a02*a03);
+  if (res[0]!=0) res[0][1]=a04;
+  a04=arg[0][2];
+  a05=(a04*a03);
+  if (res[0]!=0) res[0][2]=a05;
+  a05=(a01+a03);
+  if (res[0]!=0) res[0][3]=a05;
+  a06=casadi_sq(a02);
+  a07=(a06*a03);
+  if (res[0]!=0) res[0][4]=a07;
+  a08=arg[0][5];
+  a09=arg[0][6];
+  a08=(a08+a09);
+  a10=casadi_sq(a00);
+  a10=(a10*a01);
+  a08=(a08+a10);
+  a08=(a08+a07);
+  a07=casadi_sq(a04);
+  a07=(a07*a03);
+  a08=(a08+a07);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=-CLIMB_R(2.);
+  a07=(a08*a02);
+  a07=(a07*a04);
+  a07=(a07*a03);
+  if (res[0]!=0) res[0][6]=a07;
+  a07=arg[0][8];
+  a00=(a00*a07);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][7]=a00;
+  a00=arg[0][10];
+  a09=(a00*a09);
+  a10=arg[0][9];
+  a11=casadi_sq(a10);
+  a09=(a09*a11);
+  if (res[0]!=0) res[0][8]=a09;
+  a09=(a02*a07);
+  a09=(a09*a03);
+  if (res[0]!=0) res[0][9]=a09;
+  a09=(a07*a04);
+  a09=(a09*a03);
+  if (res[0]!=0) res[0][10]=a09;
+  a06=(a00*a06);
+  a06=(a06*a03);
+  a06=(a06*a11);
+  if (res[0]!=0) res[0][11]=a06;
+  a06=(a00*a02);
+  a09=(a06*a04);
+  a09=(a09*a03);
+  a09=(a09*a11);
+  if (res[0]!=0) res[0][12]=a09;
+  a09=casadi_sq(a00);
+  a09=(a09*a02);
+  a12=(a09*a04);
+  a12=(a12*a03);
+  a12=(a12*a11);
+  if (res[0]!=0) res[0][13]=a12;
+  a12=CLIMB_R(2.);
+  a12=(a12*a00);
+  a12=(a12*a02);
+  a13=(a12*a04);
+  a13=(a13*a03);
+  a13=(a13*a10);
+  if (res[0]!=0) res[0][14]=a13;
+  a06=(a06*a03);
+  a06=(a06*a11);
+  if (res[0]!=0) res[0][15]=a06;
+  a09=(a09*a03);
+  a09=(a09*a11);
+  if (res[0]!=0) res[0][16]=a09;
+  a12=(a12*a03);
+  a12=(a12*a10);
+  if (res[0]!=0) res[0][17]=a12;
+  a01=(a07*a01);
+  a07=(a07*a03);
+  a01=(a01+a07);
+  if (res[0]!=0) res[0][18]=a01;
+  a08=(a08*a00);
+  a08=(a08*a02);
+  a08=(a08*a03);
+  a08=(a08*a10);
+  if (res[0]!=0) res[0][19]=a08;
+  a05=casadi_sq(a05);
+  if (res[0]!=0) res[0][20]=a05;
+  a02=(a02*a04);
+  a02=(a02*a03);
+  if (res[0]!=0) res[0][21]=a02;
+  a00=(a00*a10);
+  if (res[0]!=0) res[0][22]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f39(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_pre_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_pre_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_pre_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_pre_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_pre_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_pre_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_pre_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_pre_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_pre_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_bounced_pre_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_pre_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_pre_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_pre_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_pre_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_flight_bounced_f:(x[8],pc[39])->(xdot[8]) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[0][3];
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][4];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][5];
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1][16];
+  a02=arg[0][2];
+  a03=CLIMB_F(cos)(a02);
+  a04=(a01*a03);
+  a05=arg[1][17];
+  a06=arg[1][10];
+  a07=arg[0][6];
+  a08=CLIMB_F(sin)(a07);
+  a06=(a06*a08);
+  a09=CLIMB_F(cos)(a06);
+  a10=(a03*a09);
+  a02=CLIMB_F(sin)(a02);
+  a06=CLIMB_F(sin)(a06);
+  a11=(a02*a06);
+  a10=(a10-a11);
+  a11=(a05*a10);
+  a04=(a04-a11);
+  a11=arg[1][18];
+  a12=(a11*a03);
+  a04=(a04+a12);
+  a12=arg[1][19];
+  a13=(a04*a12);
+  a14=arg[1][21];
+  a15=arg[1][22];
+  a15=(a15*a09);
+  a14=(a14+a15);
+  a14=(a12*a14);
+  a15=(a01*a02);
+  a16=(a02*a09);
+  a17=(a03*a06);
+  a16=(a16+a17);
+  a17=(a05*a16);
+  a15=(a15-a17);
+  a17=(a11*a02);
+  a15=(a15+a17);
+  a17=casadi_sq(a15);
+  a17=(a14-a17);
+  a18=(a12*a17);
+  a19=(a12*a04);
+  a20=(a04*a19);
+  a18=(a18-a20);
+  a13=(a13/a18);
+  a20=arg[1][23];
+  a20=(a20*a02);
+  a21=arg[1][24];
+  a21=(a21*a08);
+  a20=(a20-a21);
+  a22=arg[1][25];
+  a22=(a22*a16);
+  a20=(a20-a22);
+  a23=arg[1][26];
+  a23=(a23*a02);
+  a20=(a20+a23);
+  a23=arg[1][27];
+  a23=(a23*a08);
+  a20=(a20-a23);
+  a24=arg[1][28];
+  a24=(a24*a08);
+  a24=(a24*a09);
+  a20=(a20+a24);
+  a24=arg[1][29];
+  a24=(a24*a06);
+  a07=CLIMB_F(cos)(a07);
+  a25=casadi_sq(a07);
+  a24=(a24*a25);
+  a20=(a20+a24);
+  a24=arg[1][30];
+  a24=(a24*a00);
+  a24=(a24*a06);
+  a24=(a24*a07);
+  a20=(a20+a24);
+  a13=(a13*a20);
+  a17=(a17/a18);
+  a24=casadi_sq(a00);
+  a26=(a05*a24);
+  a27=(a26*a16);
+  a01=(a01*a24);
+  a28=(a01*a02);
+  a27=(a27-a28);
+  a11=(a11*a24);
+  a02=(a11*a02);
+  a27=(a27-a02);
+  a02=arg[1][31];
+  a02=(a02*a08);
+  a08=(a02*a10);
+  a27=(a27+a08);
+  a08=arg[1][32];
+  a28=(a08*a16);
+  a28=(a28*a25);
+  a27=(a27+a28);
+  a28=arg[1][33];
+  a28=(a28*a00);
+  a28=(a28*a16);
+  a28=(a28*a07);
+  a27=(a27+a28);
+  a17=(a17*a27);
+  a28=(a04*a15);
+  a28=(a28/a18);
+  a29=arg[1][34];
+  a01=(a01*a03);
+  a29=(a29+a01);
+  a26=(a26*a10);
+  a29=(a29-a26);
+  a11=(a11*a03);
+  a29=(a29+a11);
+  a02=(a02*a16);
+  a29=(a29+a02);
+  a08=(a08*a25);
+  a08=(a08*a10);
+  a29=(a29-a08);
+  a08=arg[1][35];
+  a08=(a08*a00);
+  a08=(a08*a07);
+  a08=(a08*a10);
+  a29=(a29+a08);
+  a28=(a28*a29);
+  a17=(a17+a28);
+  a13=(a13-a17);
+  if (res[0]!=0) res[0][3]=a13;
+  a12=(a12*a15);
+  a12=(a12/a18);
+  a17=(a12*a20);
+  a15=(a15*a04);
+  a15=(a15/a18);
+  a15=(a15*a27);
+  a04=casadi_sq(a04);
+  a14=(a14-a04);
+  a14=(a14/a18);
+  a14=(a14*a29);
+  a15=(a15+a14);
+  a17=(a17-a15);
+  if (res[0]!=0) res[0][4]=a17;
+  a19=(a19/a18);
+  a19=(a19*a27);
+  a12=(a12*a29);
+  a19=(a19+a12);
+  a12=arg[1][36];
+  a12=(a12/a18);
+  a12=(a12*a20);
+  a19=(a19-a12);
+  if (res[0]!=0) res[0][5]=a19;
+  a12=arg[1][9];
+  if (res[0]!=0) res[0][6]=a12;
+  a12=arg[1][6];
+  a12=(a12*a19);
+  a20=arg[1][20];
+  a20=(a20*a19);
+  a12=(a12+a20);
+  a12=(a12-a21);
+  a12=(a12-a22);
+  a13=(a05*a13);
+  a13=(a13*a10);
+  a12=(a12-a13);
+  a05=(a05*a17);
+  a05=(a05*a16);
+  a12=(a12-a05);
+  a12=(a12-a23);
+  a23=arg[1][37];
+  a19=(a23*a19);
+  a19=(a19*a09);
+  a12=(a12-a19);
+  a23=(a23*a24);
+  a23=(a23*a06);
+  a12=(a12-a23);
+  a23=arg[1][38];
+  a23=(a23*a07);
+  a12=(a12*a23);
+  if (res[0]!=0) res[0][7]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f40(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_f_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_f_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_f_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_f_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_f_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_f_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_f_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_f_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_f_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_bounced_f_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_f_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "pc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_f_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_f_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_f_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_f_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_flight_bounced_jac:(x[7],p[16])->(df_dx[7x7]) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70;
+  a00=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  if (res[0]!=0) res[0][2]=a00;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a00;
+  if (res[0]!=0) res[0][6]=a00;
+  if (res[0]!=0) res[0][7]=a00;
+  if (res[0]!=0) res[0][8]=a00;
+  if (res[0]!=0) res[0][9]=a00;
+  if (res[0]!=0) res[0][10]=a00;
+  if (res[0]!=0) res[0][11]=a00;
+  if (res[0]!=0) res[0][12]=a00;
+  if (res[0]!=0) res[0][13]=a00;
+  if (res[0]!=0) res[0][14]=a00;
+  if (res[0]!=0) res[0][15]=a00;
+  if (res[0]!=0) res[0][16]=a00;
+  a01=arg[1][3];
+  a02=arg[1][8];
+  a03=(a01*a02);
+  a04=arg[1][0];
+  a03=(a03*a04);
+  a05=arg[0][2];
+  a06=CLIMB_F(sin)(a05);
+  a07=(a03*a06);
+  a08=arg[1][10];
+  a09=arg[1][6];
+  a10=(a08*a09);
+  a11=arg[1][9];
+  a12=casadi_sq(a11);
+  a10=(a10*a12);
+  a13=arg[0][6];
+  a14=CLIMB_F(sin)(a13);
+  a15=(a10*a14);
+  a07=(a07-a15);
+  a15=arg[1][4];
+  a16=(a15*a02);
+  a17=arg[1][1];
+  a16=(a16*a17);
+  a18=(a08*a14);
+  a19=CLIMB_F(cos)(a18);
+  a20=(a06*a19);
+  a05=CLIMB_F(cos)(a05);
+  a18=CLIMB_F(sin)(a18);
+  a21=(a05*a18);
+  a20=(a20+a21);
+  a21=(a16*a20);
+  a07=(a07-a21);
+  a21=arg[1][2];
+  a22=(a02*a21);
+  a22=(a22*a17);
+  a23=(a22*a06);
+  a07=(a07+a23);
+  a23=casadi_sq(a15);
+  a24=(a08*a23);
+  a24=(a24*a17);
+  a24=(a24*a12);
+  a25=(a24*a14);
+  a07=(a07-a25);
+  a25=(a08*a15);
+  a26=(a25*a21);
+  a26=(a26*a17);
+  a26=(a26*a12);
+  a27=(a26*a14);
+  a28=(a27*a19);
+  a07=(a07+a28);
+  a28=casadi_sq(a08);
+  a28=(a28*a15);
+  a29=(a28*a21);
+  a29=(a29*a17);
+  a29=(a29*a12);
+  a30=(a29*a18);
+  a13=CLIMB_F(cos)(a13);
+  a31=casadi_sq(a13);
+  a32=(a30*a31);
+  a07=(a07+a32);
+  a32=CLIMB_R(2.);
+  a32=(a32*a08);
+  a32=(a32*a15);
+  a33=(a32*a21);
+  a33=(a33*a17);
+  a33=(a33*a11);
+  a34=arg[0][5];
+  a35=(a33*a34);
+  a36=(a35*a18);
+  a37=(a36*a13);
+  a07=(a07+a37);
+  a37=(a04+a17);
+  a38=(a15*a17);
+  a39=(a38*a20);
+  a40=(a01*a04);
+  a41=(a40*a06);
+  a42=(a39-a41);
+  a43=(a21*a17);
+  a44=(a43*a06);
+  a42=(a42-a44);
+  a45=(a37*a42);
+  a46=arg[1][5];
+  a46=(a46+a09);
+  a01=casadi_sq(a01);
+  a01=(a01*a04);
+  a46=(a46+a01);
+  a23=(a23*a17);
+  a46=(a46+a23);
+  a23=casadi_sq(a21);
+  a23=(a23*a17);
+  a46=(a46+a23);
+  a23=-CLIMB_R(2.);
+  a01=(a23*a15);
+  a01=(a01*a21);
+  a01=(a01*a17);
+  a21=(a01*a19);
+  a46=(a46+a21);
+  a46=(a37*a46);
+  a41=(a41-a39);
+  a41=(a41+a44);
+  a44=casadi_sq(a41);
+  a44=(a46-a44);
+  a39=(a37*a44);
+  a21=(a40*a05);
+  a09=(a05*a19);
+  a47=(a06*a18);
+  a09=(a09-a47);
+  a47=(a38*a09);
+  a21=(a21-a47);
+  a47=(a43*a05);
+  a21=(a21+a47);
+  a47=(a37*a21);
+  a48=(a21*a47);
+  a39=(a39-a48);
+  a48=(a45/a39);
+  a49=(a21*a37);
+  a49=(a49/a39);
+  a50=(a49/a39);
+  a51=(a41+a41);
+  a52=(a51*a21);
+  a53=(a37*a52);
+  a54=(a47*a42);
+  a45=(a21*a45);
+  a54=(a54+a45);
+  a53=(a53+a54);
+  a54=(a50*a53);
+  a54=(a48+a54);
+  a54=(a07*a54);
+  a03=(a03*a05);
+  a45=(a16*a09);
+  a03=(a03-a45);
+  a22=(a22*a05);
+  a03=(a03+a22);
+  a22=(a49*a03);
+  a54=(a54+a22);
+  a22=casadi_sq(a34);
+  a45=(a38*a22);
+  a55=(a45*a20);
+  a56=(a40*a22);
+  a57=(a56*a06);
+  a55=(a55-a57);
+  a22=(a43*a22);
+  a57=(a22*a06);
+  a55=(a55-a57);
+  a25=(a25*a17);
+  a25=(a25*a12);
+  a57=(a25*a14);
+  a58=(a57*a09);
+  a55=(a55+a58);
+  a28=(a28*a17);
+  a28=(a28*a12);
+  a12=(a28*a20);
+  a58=(a12*a31);
+  a58=(a55+a58);
+  a32=(a32*a17);
+  a32=(a32*a11);
+  a59=(a32*a34);
+  a60=(a59*a20);
+  a61=(a60*a13);
+  a58=(a58+a61);
+  a44=(a44/a39);
+  a61=(a44/a39);
+  a62=(a61*a53);
+  a52=(a52/a39);
+  a62=(a62-a52);
+  a62=(a58*a62);
+  a52=(a45*a09);
+  a56=(a56*a05);
+  a63=(a52-a56);
+  a22=(a22*a05);
+  a63=(a63-a22);
+  a64=(a57*a20);
+  a63=(a63-a64);
+  a65=(a28*a09);
+  a65=(a31*a65);
+  a63=(a63+a65);
+  a65=(a59*a09);
+  a65=(a13*a65);
+  a63=(a63+a65);
+  a65=(a44*a63);
+  a62=(a62+a65);
+  a04=(a02*a04);
+  a02=(a02*a17);
+  a04=(a04+a02);
+  a04=(a04+a56);
+  a04=(a04-a52);
+  a04=(a04+a22);
+  a04=(a04+a64);
+  a64=(a28*a31);
+  a22=(a64*a09);
+  a04=(a04-a22);
+  a23=(a23*a08);
+  a23=(a23*a15);
+  a23=(a23*a17);
+  a23=(a23*a11);
+  a11=(a23*a34);
+  a17=(a11*a13);
+  a15=(a17*a09);
+  a04=(a04+a15);
+  a15=(a41*a42);
+  a22=casadi_sq(a21);
+  a52=(a15+a22);
+  a52=(a52/a39);
+  a56=(a21*a41);
+  a56=(a56/a39);
+  a02=(a56/a39);
+  a65=(a02*a53);
+  a52=(a52+a65);
+  a52=(a04*a52);
+  a65=(a64*a20);
+  a55=(a55+a65);
+  a65=(a17*a20);
+  a55=(a55-a65);
+  a65=(a56*a55);
+  a52=(a52+a65);
+  a62=(a62+a52);
+  a54=(a54-a62);
+  if (res[0]!=0) res[0][17]=a54;
+  a54=(a47/a39);
+  a62=(a37*a41);
+  a62=(a62/a39);
+  a52=(a62/a39);
+  a65=(a52*a53);
+  a65=(a54+a65);
+  a66=(a07*a65);
+  a67=(a62*a03);
+  a66=(a66+a67);
+  a15=(a22+a15);
+  a15=(a15/a39);
+  a67=(a41*a21);
+  a67=(a67/a39);
+  a68=(a67/a39);
+  a69=(a68*a53);
+  a15=(a15+a69);
+  a15=(a58*a15);
+  a69=(a67*a63);
+  a15=(a15+a69);
+  a46=(a46-a22);
+  a46=(a46/a39);
+  a22=(a46/a39);
+  a69=(a22*a53);
+  a70=(a21+a21);
+  a42=(a70*a42);
+  a42=(a42/a39);
+  a69=(a69-a42);
+  a69=(a04*a69);
+  a42=(a46*a55);
+  a69=(a69+a42);
+  a15=(a15+a69);
+  a66=(a66-a15);
+  if (res[0]!=0) res[0][18]=a66;
+  a66=(a54/a39);
+  a15=(a66*a53);
+  a48=(a48+a15);
+  a48=(a58*a48);
+  a63=(a54*a63);
+  a48=(a48+a63);
+  a65=(a04*a65);
+  a55=(a62*a55);
+  a65=(a65+a55);
+  a48=(a48+a65);
+  a65=casadi_sq(a37);
+  a65=(a65/a39);
+  a55=(a65/a39);
+  a53=(a55*a53);
+  a53=(a07*a53);
+  a03=(a65*a03);
+  a53=(a53+a03);
+  a48=(a48-a53);
+  if (res[0]!=0) res[0][19]=a48;
+  if (res[0]!=0) res[0][20]=a00;
+  a48=CLIMB_R(1.);
+  if (res[0]!=0) res[0][21]=a48;
+  if (res[0]!=0) res[0][22]=a00;
+  if (res[0]!=0) res[0][23]=a00;
+  if (res[0]!=0) res[0][24]=a00;
+  if (res[0]!=0) res[0][25]=a00;
+  if (res[0]!=0) res[0][26]=a00;
+  if (res[0]!=0) res[0][27]=a00;
+  if (res[0]!=0) res[0][28]=a00;
+  if (res[0]!=0) res[0][29]=a48;
+  if (res[0]!=0) res[0][30]=a00;
+  if (res[0]!=0) res[0][31]=a00;
+  if (res[0]!=0) res[0][32]=a00;
+  if (res[0]!=0) res[0][33]=a00;
+  if (res[0]!=0) res[0][34]=a00;
+  if (res[0]!=0) res[0][35]=a00;
+  if (res[0]!=0) res[0][36]=a00;
+  if (res[0]!=0) res[0][37]=a48;
+  a33=(a18*a33);
+  a33=(a13*a33);
+  a48=(a49*a33);
+  a34=(a34+a34);
+  a53=(a38*a34);
+  a03=(a20*a53);
+  a40=(a40*a34);
+  a63=(a06*a40);
+  a03=(a03-a63);
+  a43=(a43*a34);
+  a06=(a06*a43);
+  a03=(a03-a06);
+  a32=(a20*a32);
+  a32=(a13*a32);
+  a03=(a03+a32);
+  a32=(a44*a03);
+  a40=(a05*a40);
+  a53=(a09*a53);
+  a40=(a40-a53);
+  a05=(a05*a43);
+  a40=(a40+a05);
+  a23=(a13*a23);
+  a23=(a09*a23);
+  a40=(a40+a23);
+  a23=(a56*a40);
+  a32=(a32+a23);
+  a48=(a48-a32);
+  if (res[0]!=0) res[0][38]=a48;
+  a48=(a62*a33);
+  a32=(a67*a03);
+  a23=(a46*a40);
+  a32=(a32+a23);
+  a48=(a48-a32);
+  if (res[0]!=0) res[0][39]=a48;
+  a03=(a54*a03);
+  a40=(a62*a40);
+  a03=(a03+a40);
+  a33=(a65*a33);
+  a03=(a03-a33);
+  if (res[0]!=0) res[0][40]=a03;
+  if (res[0]!=0) res[0][41]=a00;
+  if (res[0]!=0) res[0][42]=a00;
+  if (res[0]!=0) res[0][43]=a00;
+  if (res[0]!=0) res[0][44]=a00;
+  a08=(a08*a13);
+  a03=(a20*a08);
+  a33=(a38*a03);
+  a40=(a37*a33);
+  a48=(a40/a39);
+  a32=(a09*a08);
+  a38=(a38*a32);
+  a51=(a51*a38);
+  a18=(a18*a08);
+  a01=(a01*a18);
+  a01=(a37*a01);
+  a51=(a51-a01);
+  a23=(a37*a51);
+  a47=(a47*a33);
+  a40=(a21*a40);
+  a47=(a47+a40);
+  a23=(a23-a47);
+  a50=(a50*a23);
+  a50=(a48-a50);
+  a50=(a07*a50);
+  a26=(a26*a13);
+  a26=(a19*a26);
+  a27=(a27*a18);
+  a26=(a26-a27);
+  a10=(a10*a13);
+  a16=(a16*a32);
+  a10=(a10+a16);
+  a24=(a24*a13);
+  a10=(a10+a24);
+  a26=(a26-a10);
+  a19=(a19*a08);
+  a29=(a29*a19);
+  a29=(a31*a29);
+  a08=(a13+a13);
+  a08=(a08*a14);
+  a30=(a30*a08);
+  a29=(a29-a30);
+  a26=(a26+a29);
+  a35=(a35*a19);
+  a35=(a13*a35);
+  a36=(a36*a14);
+  a35=(a35-a36);
+  a26=(a26+a35);
+  a49=(a49*a26);
+  a50=(a50+a49);
+  a51=(a51/a39);
+  a61=(a61*a23);
+  a51=(a51-a61);
+  a51=(a58*a51);
+  a61=(a45*a32);
+  a25=(a25*a13);
+  a49=(a09*a25);
+  a35=(a57*a03);
+  a49=(a49-a35);
+  a61=(a61+a49);
+  a49=(a28*a32);
+  a31=(a31*a49);
+  a12=(a12*a08);
+  a31=(a31-a12);
+  a61=(a61+a31);
+  a59=(a59*a32);
+  a13=(a13*a59);
+  a60=(a60*a14);
+  a13=(a13-a60);
+  a61=(a61+a13);
+  a44=(a44*a61);
+  a51=(a51+a44);
+  a41=(a41*a33);
+  a21=(a21*a38);
+  a41=(a41-a21);
+  a41=(a41/a39);
+  a02=(a02*a23);
+  a02=(a41-a02);
+  a02=(a04*a02);
+  a45=(a45*a03);
+  a20=(a20*a25);
+  a57=(a57*a32);
+  a20=(a20+a57);
+  a45=(a45+a20);
+  a28=(a28*a08);
+  a28=(a09*a28);
+  a64=(a64*a03);
+  a28=(a28+a64);
+  a45=(a45+a28);
+  a11=(a11*a14);
+  a09=(a09*a11);
+  a17=(a17*a03);
+  a09=(a09+a17);
+  a45=(a45-a09);
+  a56=(a56*a45);
+  a02=(a02+a56);
+  a51=(a51+a02);
+  a50=(a50-a51);
+  if (res[0]!=0) res[0][45]=a50;
+  a50=(a62*a26);
+  a37=(a37*a38);
+  a37=(a37/a39);
+  a52=(a52*a23);
+  a37=(a37+a52);
+  a52=(a07*a37);
+  a50=(a50-a52);
+  a68=(a68*a23);
+  a41=(a41-a68);
+  a41=(a58*a41);
+  a67=(a67*a61);
+  a41=(a41+a67);
+  a46=(a46*a45);
+  a70=(a70*a33);
+  a01=(a01+a70);
+  a01=(a01/a39);
+  a22=(a22*a23);
+  a01=(a01+a22);
+  a01=(a04*a01);
+  a46=(a46-a01);
+  a41=(a41+a46);
+  a50=(a50-a41);
+  if (res[0]!=0) res[0][46]=a50;
+  a66=(a66*a23);
+  a48=(a48-a66);
+  a58=(a58*a48);
+  a54=(a54*a61);
+  a58=(a58+a54);
+  a62=(a62*a45);
+  a04=(a04*a37);
+  a62=(a62-a04);
+  a58=(a58+a62);
+  a65=(a65*a26);
+  a55=(a55*a23);
+  a07=(a07*a55);
+  a65=(a65-a07);
+  a58=(a58-a65);
+  if (res[0]!=0) res[0][47]=a58;
+  if (res[0]!=0) res[0][48]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f41(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "df_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_flight_bounced_mass:(x[7],p[16])->(M[3x3]) */
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1][0];
+  a01=arg[1][1];
+  a02=(a00+a01);
+  if (res[0]!=0) res[0][0]=a02;
+  a03=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a03;
+  a04=arg[1][3];
+  a05=(a04*a00);
+  a06=arg[0][2];
+  a07=CLIMB_F(cos)(a06);
+  a08=(a05*a07);
+  a09=arg[1][4];
+  a10=(a09*a01);
+  a11=arg[1][10];
+  a12=arg[0][6];
+  a12=CLIMB_F(sin)(a12);
+  a11=(a11*a12);
+  a12=CLIMB_F(cos)(a11);
+  a13=(a07*a12);
+  a06=CLIMB_F(sin)(a06);
+  a11=CLIMB_F(sin)(a11);
+  a14=(a06*a11);
+  a13=(a13-a14);
+  a13=(a10*a13);
+  a08=(a08-a13);
+  a13=arg[1][2];
+  a14=(a13*a01);
+  a15=(a14*a07);
+  a08=(a08+a15);
+  if (res[0]!=0) res[0][2]=a08;
+  if (res[0]!=0) res[0][3]=a03;
+  if (res[0]!=0) res[0][4]=a02;
+  a05=(a05*a06);
+  a02=(a06*a12);
+  a07=(a07*a11);
+  a02=(a02+a07);
+  a10=(a10*a02);
+  a05=(a05-a10);
+  a14=(a14*a06);
+  a05=(a05+a14);
+  if (res[0]!=0) res[0][5]=a05;
+  if (res[0]!=0) res[0][6]=a08;
+  if (res[0]!=0) res[0][7]=a05;
+  a05=arg[1][5];
+  a08=arg[1][6];
+  a05=(a05+a08);
+  a04=casadi_sq(a04);
+  a04=(a04*a00);
+  a05=(a05+a04);
+  a04=casadi_sq(a09);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=casadi_sq(a13);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=-CLIMB_R(2.);
+  a04=(a04*a09);
+  a04=(a04*a13);
+  a04=(a04*a01);
+  a04=(a04*a12);
+  a05=(a05+a04);
+  if (res[0]!=0) res[0][8]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f42(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_mass_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_mass_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_mass_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_mass_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_mass_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_mass_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_mass_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_mass_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_mass_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_bounced_mass_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_mass_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_mass_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_mass_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_mass_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_flight_bounced_guards:(x[7],p[16])->(g[19]) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[1][7];
+  a1=arg[0][0];
+  a2=(a0-a1);
+  a3=arg[1][4];
+  a4=arg[0][2];
+  a5=arg[1][10];
+  a6=arg[0][6];
+  a6=CLIMB_F(sin)(a6);
+  a5=(a5*a6);
+  a5=(a4+a5);
+  a5=CLIMB_F(sin)(a5);
+  a3=(a3*a5);
+  a5=(a2+a3);
+  a6=arg[1][2];
+  a4=CLIMB_F(sin)(a4);
+  a6=(a6*a4);
+  a5=(a5-a6);
+  if (res[0]!=0) res[0][0]=a5;
+  a5=(a0+a1);
+  a3=(a5-a3);
+  a3=(a3+a6);
+  if (res[0]!=0) res[0][1]=a3;
+  a3=(-a5);
+  if (res[0]!=0) res[0][2]=a3;
+  a2=(a2-a6);
+  if (res[0]!=0) res[0][3]=a2;
+  a5=(a5+a6);
+  if (res[0]!=0) res[0][4]=a5;
+  a1=(a1-a0);
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f43(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_guards_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_guards_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_guards_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_guards_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_guards_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_guards_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_guards_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_guards_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_guards_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_bounced_guards_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_guards_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_guards_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_guards_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_guards_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_guards_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_guards_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_flight_bounced_fg:(x[8],pc[39])->(xdot[8],g[19]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30;
+  a00=arg[0][3];
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][4];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][5];
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1][16];
+  a02=arg[0][2];
+  a03=CLIMB_F(cos)(a02);
+  a04=(a01*a03);
+  a05=arg[1][17];
+  a06=arg[1][10];
+  a07=arg[0][6];
+  a08=CLIMB_F(sin)(a07);
+  a06=(a06*a08);
+  a09=CLIMB_F(cos)(a06);
+  a10=(a03*a09);
+  a02=CLIMB_F(sin)(a02);
+  a06=CLIMB_F(sin)(a06);
+  a11=(a02*a06);
+  a10=(a10-a11);
+  a11=(a05*a10);
+  a04=(a04-a11);
+  a11=arg[1][18];
+  a12=(a11*a03);
+  a04=(a04+a12);
+  a12=arg[1][19];
+  a13=(a04*a12);
+  a14=arg[1][21];
+  a15=arg[1][22];
+  a15=(a15*a09);
+  a14=(a14+a15);
+  a14=(a12*a14);
+  a15=(a01*a02);
+  a16=(a02*a09);
+  a17=(a03*a06);
+  a16=(a16+a17);
+  a17=(a05*a16);
+  a15=(a15-a17);
+  a17=(a11*a02);
+  a15=(a15+a17);
+  a17=casadi_sq(a15);
+  a17=(a14-a17);
+  a18=(a12*a17);
+  a19=(a12*a04);
+  a20=(a04*a19);
+  a18=(a18-a20);
+  a13=(a13/a18);
+  a20=arg[1][23];
+  a20=(a20*a02);
+  a21=arg[1][24];
+  a21=(a21*a08);
+  a20=(a20-a21);
+  a22=arg[1][25];
+  a22=(a22*a16);
+  a20=(a20-a22);
+  a23=arg[1][26];
+  a23=(a23*a02);
+  a20=(a20+a23);
+  a23=arg[1][27];
+  a23=(a23*a08);
+  a20=(a20-a23);
+  a24=arg[1][28];
+  a24=(a24*a08);
+  a24=(a24*a09);
+  a20=(a20+a24);
+  a24=arg[1][29];
+  a24=(a24*a06);
+  a07=CLIMB_F(cos)(a07);
+  a25=casadi_sq(a07);
+  a24=(a24*a25);
+  a20=(a20+a24);
+  a24=arg[1][30];
+  a24=(a24*a00);
+  a24=(a24*a06);
+  a24=(a24*a07);
+  a20=(a20+a24);
+  a13=(a13*a20);
+  a17=(a17/a18);
+  a24=casadi_sq(a00);
+  a26=(a05*a24);
+  a27=(a26*a16);
+  a01=(a01*a24);
+  a28=(a01*a02);
+  a27=(a27-a28);
+  a11=(a11*a24);
+  a28=(a11*a02);
+  a27=(a27-a28);
+  a28=arg[1][31];
+  a28=(a28*a08);
+  a08=(a28*a10);
+  a27=(a27+a08);
+  a08=arg[1][32];
+  a29=(a08*a16);
+  a29=(a29*a25);
+  a27=(a27+a29);
+  a29=arg[1][33];
+  a29=(a29*a00);
+  a29=(a29*a16);
+  a29=(a29*a07);
+  a27=(a27+a29);
+  a17=(a17*a27);
+  a29=(a04*a15);
+  a29=(a29/a18);
+  a30=arg[1][34];
+  a01=(a01*a03);
+  a30=(a30+a01);
+  a26=(a26*a10);
+  a30=(a30-a26);
+  a11=(a11*a03);
+  a30=(a30+a11);
+  a28=(a28*a16);
+  a30=(a30+a28);
+  a08=(a08*a25);
+  a08=(a08*a10);
+  a30=(a30-a08);
+  a08=arg[1][35];
+  a08=(a08*a00);
+  a08=(a08*a07);
+  a08=(a08*a10);
+  a30=(a30+a08);
+  a29=(a29*a30);
+  a17=(a17+a29);
+  a13=(a13-a17);
+  if (res[0]!=0) res[0][3]=a13;
+  a12=(a12*a15);
+  a12=(a12/a18);
+  a17=(a12*a20);
+  a15=(a15*a04);
+  a15=(a15/a18);
+  a15=(a15*a27);
+  a04=casadi_sq(a04);
+  a14=(a14-a04);
+  a14=(a14/a18);
+  a14=(a14*a30);
+  a15=(a15+a14);
+  a17=(a17-a15);
+  if (res[0]!=0) res[0][4]=a17;
+  a19=(a19/a18);
+  a19=(a19*a27);
+  a12=(a12*a30);
+  a19=(a19+a12);
+  a12=arg[1][36];
+  a12=(a12/a18);
+  a12=(a12*a20);
+  a19=(a19-a12);
+  if (res[0]!=0) res[0][5]=a19;
+  a12=arg[1][9];
+  if (res[0]!=0) res[0][6]=a12;
+  a12=arg[1][6];
+  a12=(a12*a19);
+  a20=arg[1][20];
+  a20=(a20*a19);
+  a12=(a12+a20);
+  a12=(a12-a21);
+  a12=(a12-a22);
+  a13=(a05*a13);
+  a13=(a13*a10);
+  a12=(a12-a13);
+  a05=(a05*a17);
+  a05=(a05*a16);
+  a12=(a12-a05);
+  a12=(a12-a23);
+  a23=arg[1][37];
+  a19=(a23*a19);
+  a19=(a19*a09);
+  a12=(a12-a19);
+  a23=(a23*a24);
+  a23=(a23*a06);
+  a12=(a12-a23);
+  a23=arg[1][38];
+  a23=(a23*a07);
+  a12=(a12*a23);
+  if (res[0]!=0) res[0][7]=a12;
+  a12=arg[1][7];
+  a23=arg[0][0];
+  a07=(a12-a23);
+  a06=arg[1][4];
+  a06=(a06*a16);
+  a16=(a07+a06);
+  a24=arg[1][2];
+  a24=(a24*a02);
+  a16=(a16-a24);
+  if (res[1]!=0) res[1][0]=a16;
+  a16=(a12+a23);
+  a06=(a16-a06);
+  a06=(a06+a24);
+  if (res[1]!=0) res[1][1]=a06;
+  a06=(-a16);
+  if (res[1]!=0) res[1][2]=a06;
+  a07=(a07-a24);
+  if (res[1]!=0) res[1][3]=a07;
+  a16=(a16+a24);
+  if (res[1]!=0) res[1][4]=a16;
+  a23=(a23-a12);
+  if (res[1]!=0) res[1][5]=a23;
+  if (res[1]!=0) res[1][6]=a23;
+  if (res[1]!=0) res[1][7]=a23;
+  if (res[1]!=0) res[1][8]=a23;
+  if (res[1]!=0) res[1][9]=a23;
+  if (res[1]!=0) res[1][10]=a23;
+  if (res[1]!=0) res[1][11]=a23;
+  if (res[1]!=0) res[1][12]=a23;
+  if (res[1]!=0) res[1][13]=a23;
+  if (res[1]!=0) res[1][14]=a23;
+  if (res[1]!=0) res[1][15]=a23;
+  if (res[1]!=0) res[1][16]=a23;
+  if (res[1]!=0) res[1][17]=a23;
+  if (res[1]!=0) res[1][18]=a23;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f44(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_fg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_fg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_fg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_fg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_fg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_fg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_fg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_fg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_fg_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_bounced_fg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_fg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "pc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_fg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    case 1: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_fg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_fg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_flight_bounced_rates:(x[7],xdot[7],p[16])->(dg_dt[19]) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  a0=arg[0][2];
+  a1=arg[2][10];
+  a2=arg[0][6];
+  a3=CLIMB_F(sin)(a2);
+  a3=(a1*a3);
+  a3=(a0+a3);
+  a3=CLIMB_F(cos)(a3);
+  a4=arg[2][4];
+  a3=(a3*a4);
+  a0=CLIMB_F(cos)(a0);
+  a4=arg[2][2];
+  a5=(a0*a4);
+  a6=(a3-a5);
+  a7=arg[1][2];
+  a6=(a6*a7);
+  a8=arg[1][0];
+  a6=(a6-a8);
+  a2=CLIMB_F(cos)(a2);
+  a1=(a1*a3);
+  a2=(a2*a1);
+  a1=arg[1][6];
+  a2=(a2*a1);
+  a6=(a6+a2);
+  if (res[0]!=0) res[0][0]=a6;
+  a5=(a5-a3);
+  a5=(a5*a7);
+  a5=(a8+a5);
+  a5=(a5-a2);
+  if (res[0]!=0) res[0][1]=a5;
+  a5=(-a8);
+  if (res[0]!=0) res[0][2]=a5;
+  a4=(a4*a0);
+  a4=(a4*a7);
+  a4=(a8+a4);
+  a7=(-a4);
+  if (res[0]!=0) res[0][3]=a7;
+  if (res[0]!=0) res[0][4]=a4;
+  if (res[0]!=0) res[0][5]=a8;
+  if (res[0]!=0) res[0][6]=a8;
+  if (res[0]!=0) res[0][7]=a8;
+  if (res[0]!=0) res[0][8]=a8;
+  if (res[0]!=0) res[0][9]=a8;
+  if (res[0]!=0) res[0][10]=a8;
+  if (res[0]!=0) res[0][11]=a8;
+  if (res[0]!=0) res[0][12]=a8;
+  if (res[0]!=0) res[0][13]=a8;
+  if (res[0]!=0) res[0][14]=a8;
+  if (res[0]!=0) res[0][15]=a8;
+  if (res[0]!=0) res[0][16]=a8;
+  if (res[0]!=0) res[0][17]=a8;
+  if (res[0]!=0) res[0][18]=a8;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f45(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_rates_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_rates_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_rates_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_rates_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_bounced_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "xdot";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_flight_bounced_times:(p[16])->(ts_tmax[2]) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0][9];
+  a1=(CLIMB_R(1.)/a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a1=CLIMB_R(60.);
+  a1=(a1/a0);
+  if (res[0]!=0) res[0][1]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f46(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_times_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_times_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_times_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_times_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_times_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_times_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_times_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_times_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_times_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_bounced_times_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_times_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_times_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "ts_tmax";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_times_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_times_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_times_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_times_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_flight_bounced_enabled:(x[7],p[16])->(enabled[19]) */
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=-CLIMB_R(5.0000000000000000e-01);
+  a01=arg[1][14];
+  a00=(a00+a01);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=CLIMB_R(1.);
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a00;
+  if (res[0]!=0) res[0][4]=a00;
+  a00=arg[1][12];
+  a02=arg[0][3];
+  a03=arg[1][13];
+  a04=(a02-a03);
+  a04=casadi_fmin(a00,a04);
+  a05=arg[0][4];
+  a06=(-a05);
+  a07=casadi_fmin(a04,a06);
+  a08=arg[1][0];
+  a09=arg[1][1];
+  a10=(a08+a09);
+  a11=arg[1][5];
+  a12=arg[1][6];
+  a11=(a11+a12);
+  a12=arg[1][3];
+  a13=casadi_sq(a12);
+  a13=(a13*a08);
+  a11=(a11+a13);
+  a13=arg[1][4];
+  a14=casadi_sq(a13);
+  a14=(a14*a09);
+  a11=(a11+a14);
+  a14=arg[1][2];
+  a15=casadi_sq(a14);
+  a15=(a15*a09);
+  a11=(a11+a15);
+  a15=-CLIMB_R(2.);
+  a15=(a15*a13);
+  a15=(a15*a14);
+  a15=(a15*a09);
+  a16=arg[1][10];
+  a17=arg[0][6];
+  a17=CLIMB_F(sin)(a17);
+  a16=(a16*a17);
+  a17=CLIMB_F(cos)(a16);
+  a15=(a15*a17);
+  a11=(a11+a15);
+  a11=(a10*a11);
+  a12=(a12*a08);
+  a08=arg[0][2];
+  a15=CLIMB_F(cos)(a08);
+  a18=(a12*a15);
+  a13=(a13*a09);
+  a19=(a15*a17);
+  a08=CLIMB_F(sin)(a08);
+  a16=CLIMB_F(sin)(a16);
+  a20=(a08*a16);
+  a19=(a19-a20);
+  a19=(a13*a19);
+  a18=(a18-a19);
+  a14=(a14*a09);
+  a09=(a14*a15);
+  a18=(a18+a09);
+  a09=casadi_sq(a18);
+  a09=(a11-a09);
+  a12=(a12*a08);
+  a17=(a08*a17);
+  a15=(a15*a16);
+  a17=(a17+a15);
+  a13=(a13*a17);
+  a12=(a12-a13);
+  a14=(a14*a08);
+  a12=(a12+a14);
+  a14=casadi_sq(a12);
+  a11=(a11-a14);
+  a14=(a10*a11);
+  a10=(a10*a18);
+  a10=(a18*a10);
+  a14=(a14-a10);
+  a09=(a09/a14);
+  a18=(a18*a12);
+  a18=(a18/a14);
+  a12=arg[1][11];
+  a10=(a18/a12);
+  a08=(a09-a10);
+  a13=casadi_fmin(a07,a08);
+  a17=(a02*a08);
+  a11=(a11/a14);
+  a11=(a11/a12);
+  a14=(a11-a18);
+  a15=(a05*a14);
+  a17=(a17+a15);
+  a13=casadi_fmin(a13,a17);
+  a16=(-a18);
+  a16=casadi_fabs(a16);
+  a16=(a16/a12);
+  a19=(a16-a09);
+  a13=casadi_fmin(a13,a19);
+  if (res[0]!=0) res[0][5]=a13;
+  a13=casadi_fmin(a04,a05);
+  a20=(a09+a10);
+  a21=casadi_fmin(a13,a20);
+  a22=(a02*a20);
+  a23=(a18+a11);
+  a24=(a05*a23);
+  a25=(a22-a24);
+  a21=casadi_fmin(a21,a25);
+  a21=casadi_fmin(a21,a19);
+  if (res[0]!=0) res[0][6]=a21;
+  a21=casadi_fmin(a07,a14);
+  a26=(-a17);
+  a21=casadi_fmin(a21,a26);
+  a01=(a01+a00);
+  a01=(a02*a01);
+  a27=(a01*a08);
+  a15=(a15+a27);
+  a21=casadi_fmin(a21,a15);
+  a21=casadi_fmin(a21,a19);
+  if (res[0]!=0) res[0][7]=a21;
+  a21=casadi_fmin(a13,a23);
+  a22=(a24-a22);
+  a21=casadi_fmin(a21,a22);
+  a27=(a01*a20);
+  a28=(a27-a24);
+  a21=casadi_fmin(a21,a28);
+  a21=casadi_fmin(a21,a19);
+  if (res[0]!=0) res[0][8]=a21;
+  a12=(CLIMB_R(1.)/a12);
+  a07=casadi_fmin(a07,a12);
+  a07=casadi_fmin(a07,a14);
+  a15=(-a15);
+  a07=casadi_fmin(a07,a15);
+  if (res[0]!=0) res[0][9]=a07;
+  a13=casadi_fmin(a13,a12);
+  a13=casadi_fmin(a13,a23);
+  a24=(a24-a27);
+  a13=casadi_fmin(a13,a24);
+  if (res[0]!=0) res[0][10]=a13;
+  a13=casadi_sign(a05);
+  a10=(a10*a13);
+  a10=(a09+a10);
+  a24=casadi_fmin(a04,a10);
+  a27=(a02*a10);
+  a18=(a18*a13);
+  a11=(a11+a18);
+  a18=(a05*a11);
+  a18=(a18*a13);
+  a13=(a27-a18);
+  a24=casadi_fmin(a24,a13);
+  a09=(a09-a16);
+  a24=casadi_fmin(a24,a09);
+  if (res[0]!=0) res[0][11]=a24;
+  a04=casadi_fmin(a04,a11);
+  a27=(a18-a27);
+  a04=casadi_fmin(a04,a27);
+  a01=(a01*a10);
+  a01=(a01-a18);
+  a04=casadi_fmin(a04,a01);
+  a04=casadi_fmin(a04,a09);
+  if (res[0]!=0) res[0][12]=a04;
+  a04=CLIMB_R(5.0000000000000000e-01);
+  a00=casadi_sign(a00);
+  a00=(a04-a00);
+  a03=(a03-a02);
+  a00=casadi_fmax(a00,a03);
+  a10=casadi_fmin(a00,a10);
+  a10=casadi_fmin(a10,a13);
+  a10=casadi_fmin(a10,a09);
+  if (res[0]!=0) res[0][13]=a10;
+  a27=casadi_fmin(a00,a27);
+  a10=casadi_sign(a12);
+  a04=(a04-a10);
+  a27=casadi_fmin(a27,a04);
+  if (res[0]!=0) res[0][14]=a27;
+  a06=casadi_fmin(a00,a06);
+  a27=casadi_fmin(a06,a12);
+  a27=casadi_fmin(a27,a14);
+  a27=casadi_fmin(a27,a26);
+  if (res[0]!=0) res[0][15]=a27;
+  a06=casadi_fmin(a06,a08);
+  a06=casadi_fmin(a06,a17);
+  a06=casadi_fmin(a06,a19);
+  if (res[0]!=0) res[0][16]=a06;
+  a00=casadi_fmin(a00,a05);
+  a12=casadi_fmin(a00,a12);
+  a12=casadi_fmin(a12,a23);
+  a12=casadi_fmin(a12,a22);
+  if (res[0]!=0) res[0][17]=a12;
+  a00=casadi_fmin(a00,a20);
+  a00=casadi_fmin(a00,a25);
+  a00=casadi_fmin(a00,a19);
+  if (res[0]!=0) res[0][18]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f47(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "enabled";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_body_touches_far_wall_in_flight_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13765,7 +16195,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f48(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_jac_alloc_mem(void) {
@@ -13830,7 +16260,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_fli
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_flight_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -13851,8 +16281,129 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_jac_work_b
   return 0;
 }
 
-/* dsac_e_guard_body_touches_far_wall_in_stance_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0][2];
+  a2=arg[1][10];
+  a3=arg[0][6];
+  a4=CLIMB_F(sin)(a3);
+  a4=(a2*a4);
+  a4=(a1+a4);
+  a4=CLIMB_F(cos)(a4);
+  a5=arg[1][4];
+  a4=(a4*a5);
+  a1=CLIMB_F(cos)(a1);
+  a5=arg[1][2];
+  a1=(a1*a5);
+  a1=(a4-a1);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a3=CLIMB_F(cos)(a3);
+  a2=(a2*a4);
+  a3=(a3*a2);
+  if (res[0]!=0) res[0][6]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f49(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_body_touches_far_wall_in_stance_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13886,7 +16437,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f50(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_jac_alloc_mem(void) {
@@ -13951,7 +16502,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_sta
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_stance_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -13972,8 +16523,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_jac_work_b
   return 0;
 }
 
-/* dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14007,7 +16558,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f51(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_alloc_mem(void) {
@@ -14072,7 +16623,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_sta
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -14093,8 +16644,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_j
   return 0;
 }
 
-/* dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14128,7 +16679,7 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
+  return casadi_f52(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_alloc_mem(void) {
@@ -14193,7 +16744,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_sta
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -14214,8 +16765,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_j
   return 0;
 }
 
-/* dsac_e_guard_body_touches_takeoff_wall_in_flight_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_body_touches_takeoff_wall_in_flight_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14250,7 +16801,7 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f53(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_alloc_mem(void) {
@@ -14315,7 +16866,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -14336,8 +16887,130 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_jac_wo
   return 0;
 }
 
-/* dsac_e_guard_body_touches_takeoff_wall_in_stance_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0][2];
+  a2=CLIMB_F(cos)(a1);
+  a3=arg[1][2];
+  a2=(a2*a3);
+  a3=arg[1][10];
+  a4=arg[0][6];
+  a5=CLIMB_F(sin)(a4);
+  a5=(a3*a5);
+  a1=(a1+a5);
+  a1=CLIMB_F(cos)(a1);
+  a5=arg[1][4];
+  a1=(a1*a5);
+  a2=(a2-a1);
+  if (res[0]!=0) res[0][2]=a2;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  a4=CLIMB_F(cos)(a4);
+  a3=(a3*a1);
+  a4=(a4*a3);
+  a4=(-a4);
+  if (res[0]!=0) res[0][6]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f54(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_body_touches_takeoff_wall_in_stance_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14372,7 +17045,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f55(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_alloc_mem(void) {
@@ -14437,7 +17110,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -14458,8 +17131,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_jac_wo
   return 0;
 }
 
-/* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14494,7 +17167,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f56(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_alloc_mem(void) {
@@ -14559,7 +17232,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -14580,8 +17253,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_n
   return 0;
 }
 
-/* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14616,7 +17289,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f46(arg, res, iw, w, mem);
+  return casadi_f57(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_alloc_mem(void) {
@@ -14681,7 +17354,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -14702,8 +17375,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_p
   return 0;
 }
 
-/* dsac_e_guard_fall_back_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_fall_back_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -14722,7 +17395,7 @@ static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f47(arg, res, iw, w, mem);
+  return casadi_f58(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_alloc_mem(void) {
@@ -14787,7 +17460,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_fall_back_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -14808,8 +17481,114 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_e_guard_hinge_touches_far_wall_in_flight_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_fall_back_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f59(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_fall_back_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_fall_back_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_fall_back_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_fall_back_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_fall_back_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_fall_back_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_fall_back_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_fall_back_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_fall_back_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_fall_back_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_fall_back_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_fall_back_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_hinge_touches_far_wall_in_flight_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14832,7 +17611,7 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f48(arg, res, iw, w, mem);
+  return casadi_f60(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_jac_alloc_mem(void) {
@@ -14897,7 +17676,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_fl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_flight_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -14918,8 +17697,118 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_jac_work_
   return 0;
 }
 
-/* dsac_e_guard_hinge_touches_far_wall_in_stance_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[1][2];
+  a2=arg[0][2];
+  a2=CLIMB_F(cos)(a2);
+  a1=(a1*a2);
+  a1=(-a1);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f61(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_hinge_touches_far_wall_in_stance_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14942,7 +17831,7 @@ static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f49(arg, res, iw, w, mem);
+  return casadi_f62(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_jac_alloc_mem(void) {
@@ -15007,7 +17896,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_st
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_stance_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15028,8 +17917,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_jac_work_
   return 0;
 }
 
-/* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15052,7 +17941,7 @@ static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f50(arg, res, iw, w, mem);
+  return casadi_f63(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_alloc_mem(void) {
@@ -15117,7 +18006,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_st
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15138,8 +18027,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_
   return 0;
 }
 
-/* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15162,7 +18051,7 @@ static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f51(arg, res, iw, w, mem);
+  return casadi_f64(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_alloc_mem(void) {
@@ -15227,7 +18116,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_st
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15248,8 +18137,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_
   return 0;
 }
 
-/* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15271,7 +18160,7 @@ static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f52(arg, res, iw, w, mem);
+  return casadi_f65(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_alloc_mem(void) {
@@ -15336,7 +18225,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15357,8 +18246,117 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac_w
   return 0;
 }
 
-/* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[1][2];
+  a2=arg[0][2];
+  a2=CLIMB_F(cos)(a2);
+  a1=(a1*a2);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f66(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15380,7 +18378,7 @@ static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f53(arg, res, iw, w, mem);
+  return casadi_f67(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_alloc_mem(void) {
@@ -15445,7 +18443,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15466,8 +18464,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac_w
   return 0;
 }
 
-/* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15489,7 +18487,7 @@ static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f54(arg, res, iw, w, mem);
+  return casadi_f68(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_alloc_mem(void) {
@@ -15554,7 +18552,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15575,8 +18573,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_
   return 0;
 }
 
-/* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15598,7 +18596,7 @@ static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f55(arg, res, iw, w, mem);
+  return casadi_f69(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_alloc_mem(void) {
@@ -15663,7 +18661,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15684,8 +18682,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_
   return 0;
 }
 
-/* dsac_e_guard_impact_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_impact_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -15704,7 +18702,7 @@ static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f56(arg, res, iw, w, mem);
+  return casadi_f70(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_alloc_mem(void) {
@@ -15769,7 +18767,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_jac_sparsity_in(casad
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15790,8 +18788,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_e_reset_impact:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15891,7 +18889,7 @@ static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f57(arg, res, iw, w, mem);
+  return casadi_f71(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_alloc_mem(void) {
@@ -15977,8 +18975,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_e_reset_impact_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16167,7 +19165,7 @@ static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f58(arg, res, iw, w, mem);
+  return casadi_f72(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_alloc_mem(void) {
@@ -16253,8 +19251,12955 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_e_guard_impact_pulls_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_impact_bounces_reverse_c_neg_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f73(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_c_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_c_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_reverse_c_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_c_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_c_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_c_neg:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][3];
+  a02=arg[1][0];
+  a03=(a01*a02);
+  a04=CLIMB_F(cos)(a00);
+  a05=(a03*a04);
+  a06=arg[1][4];
+  a07=arg[1][1];
+  a08=(a06*a07);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a09=(a09*a11);
+  a11=CLIMB_F(cos)(a09);
+  a12=(a04*a11);
+  a00=CLIMB_F(sin)(a00);
+  a09=CLIMB_F(sin)(a09);
+  a13=(a00*a09);
+  a12=(a12-a13);
+  a12=(a08*a12);
+  a05=(a05-a12);
+  a12=arg[1][2];
+  a13=(a12*a07);
+  a14=(a13*a04);
+  a05=(a05+a14);
+  a03=(a03*a00);
+  a14=(a00*a11);
+  a04=(a04*a09);
+  a14=(a14+a04);
+  a08=(a08*a14);
+  a03=(a03-a08);
+  a13=(a13*a00);
+  a03=(a03+a13);
+  a13=(a05*a03);
+  a00=(a02+a07);
+  a08=arg[1][5];
+  a14=arg[1][6];
+  a08=(a08+a14);
+  a01=casadi_sq(a01);
+  a01=(a01*a02);
+  a08=(a08+a01);
+  a01=casadi_sq(a06);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=casadi_sq(a12);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=-CLIMB_R(2.);
+  a01=(a01*a06);
+  a01=(a01*a12);
+  a01=(a01*a07);
+  a01=(a01*a11);
+  a08=(a08+a01);
+  a08=(a00*a08);
+  a01=casadi_sq(a03);
+  a01=(a08-a01);
+  a11=(a00*a01);
+  a07=(a00*a05);
+  a12=(a05*a07);
+  a11=(a11-a12);
+  a13=(a13/a11);
+  a12=arg[1][11];
+  a06=CLIMB_R(1.);
+  a02=arg[1][12];
+  a06=(a06+a02);
+  a02=arg[0][3];
+  a14=arg[0][4];
+  a01=(a01/a11);
+  a04=(a01/a12);
+  a04=(a04-a13);
+  a04=(a14*a04);
+  a09=casadi_sq(a05);
+  a08=(a08-a09);
+  a08=(a08/a11);
+  a09=(a13/a12);
+  a09=(a08-a09);
+  a04=(a04/a09);
+  a04=(a02+a04);
+  a15=(a12*a13);
+  a15=(a01+a15);
+  a04=(a04/a15);
+  a15=(a14/a12);
+  a15=(a15/a09);
+  a04=(a04-a15);
+  a16=(a06*a04);
+  a16=(a16+a15);
+  a12=(a12*a16);
+  a09=(a14/a09);
+  a12=(a12+a09);
+  a13=(a13*a12);
+  a13=(a13-a02);
+  a01=(a01*a06);
+  a01=(a01*a04);
+  a13=(a13+a01);
+  if (res[0]!=0) res[0][3]=a13;
+  a08=(a08*a12);
+  a14=(a14-a08);
+  a05=(a03*a05);
+  a05=(a05/a11);
+  a05=(a05*a06);
+  a05=(a05*a04);
+  a14=(a14-a05);
+  if (res[0]!=0) res[0][4]=a14;
+  a14=arg[0][5];
+  a00=(a00*a03);
+  a00=(a00/a11);
+  a00=(a00*a12);
+  a14=(a14+a00);
+  a07=(a07/a11);
+  a07=(a07*a06);
+  a07=(a07*a04);
+  a14=(a14+a07);
+  a14=(-a14);
+  if (res[0]!=0) res[0][5]=a14;
+  a14=CLIMB_R(3.1415926535897931e+00);
+  a14=(a14+a10);
+  if (res[0]!=0) res[0][6]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f74(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_c_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_c_neg_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[1][11];
+  a04=arg[1][12];
+  a04=(a02+a04);
+  a05=arg[0][3];
+  a06=arg[0][4];
+  a07=arg[1][0];
+  a08=arg[1][1];
+  a09=(a07+a08);
+  a10=arg[1][5];
+  a11=arg[1][6];
+  a10=(a10+a11);
+  a11=arg[1][3];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a10=(a10+a12);
+  a12=arg[1][4];
+  a13=casadi_sq(a12);
+  a13=(a13*a08);
+  a10=(a10+a13);
+  a13=arg[1][2];
+  a14=casadi_sq(a13);
+  a14=(a14*a08);
+  a10=(a10+a14);
+  a14=-CLIMB_R(2.);
+  a14=(a14*a12);
+  a14=(a14*a13);
+  a14=(a14*a08);
+  a15=arg[1][10];
+  a16=arg[0][6];
+  a17=CLIMB_F(sin)(a16);
+  a17=(a15*a17);
+  a18=CLIMB_F(cos)(a17);
+  a19=(a14*a18);
+  a10=(a10+a19);
+  a10=(a09*a10);
+  a11=(a11*a07);
+  a07=arg[0][2];
+  a19=CLIMB_F(sin)(a07);
+  a20=(a11*a19);
+  a12=(a12*a08);
+  a21=(a19*a18);
+  a07=CLIMB_F(cos)(a07);
+  a17=CLIMB_F(sin)(a17);
+  a22=(a07*a17);
+  a21=(a21+a22);
+  a22=(a12*a21);
+  a23=(a20-a22);
+  a13=(a13*a08);
+  a08=(a13*a19);
+  a23=(a23+a08);
+  a24=casadi_sq(a23);
+  a24=(a10-a24);
+  a25=(a09*a24);
+  a11=(a11*a07);
+  a18=(a07*a18);
+  a19=(a19*a17);
+  a18=(a18-a19);
+  a19=(a12*a18);
+  a11=(a11-a19);
+  a13=(a13*a07);
+  a11=(a11+a13);
+  a13=(a09*a11);
+  a07=(a11*a13);
+  a25=(a25-a07);
+  a24=(a24/a25);
+  a07=(a24/a03);
+  a19=(a11*a23);
+  a19=(a19/a25);
+  a07=(a07-a19);
+  a26=(a06*a07);
+  a27=casadi_sq(a11);
+  a10=(a10-a27);
+  a10=(a10/a25);
+  a28=(a19/a03);
+  a28=(a10-a28);
+  a26=(a26/a28);
+  a05=(a05+a26);
+  a29=(a03*a19);
+  a29=(a24+a29);
+  a05=(a05/a29);
+  a30=(a06/a03);
+  a30=(a30/a28);
+  a31=(a05-a30);
+  a32=(a04*a31);
+  a32=(a32+a30);
+  a32=(a03*a32);
+  a33=(a06/a28);
+  a32=(a32+a33);
+  a22=(a22-a20);
+  a22=(a22-a08);
+  a08=(a23*a22);
+  a20=(a08+a27);
+  a20=(a20/a25);
+  a34=(a19/a25);
+  a35=(a23+a23);
+  a36=(a35*a11);
+  a37=(a09*a36);
+  a38=(a13*a22);
+  a39=(a09*a22);
+  a40=(a11*a39);
+  a38=(a38+a40);
+  a37=(a37+a38);
+  a38=(a34*a37);
+  a20=(a20+a38);
+  a38=(a32*a20);
+  a40=(a24/a25);
+  a41=(a40*a37);
+  a36=(a36/a25);
+  a41=(a41-a36);
+  a36=(a41/a03);
+  a36=(a36-a20);
+  a36=(a06*a36);
+  a36=(a36/a28);
+  a26=(a26/a28);
+  a42=(a10/a25);
+  a43=(a42*a37);
+  a44=(a11+a11);
+  a22=(a44*a22);
+  a22=(a22/a25);
+  a43=(a43-a22);
+  a22=(a20/a03);
+  a22=(a43-a22);
+  a45=(a26*a22);
+  a36=(a36-a45);
+  a36=(a36/a29);
+  a05=(a05/a29);
+  a20=(a03*a20);
+  a20=(a41+a20);
+  a20=(a05*a20);
+  a36=(a36-a20);
+  a30=(a30/a28);
+  a20=(a30*a22);
+  a36=(a36+a20);
+  a45=(a04*a36);
+  a45=(a45-a20);
+  a45=(a03*a45);
+  a33=(a33/a28);
+  a22=(a33*a22);
+  a45=(a45-a22);
+  a22=(a19*a45);
+  a38=(a38+a22);
+  a41=(a04*a41);
+  a41=(a31*a41);
+  a24=(a24*a04);
+  a22=(a24*a36);
+  a41=(a41+a22);
+  a38=(a38+a41);
+  if (res[0]!=0) res[0][17]=a38;
+  a43=(a32*a43);
+  a38=(a10*a45);
+  a43=(a43+a38);
+  a27=(a27+a08);
+  a27=(a27/a25);
+  a08=(a23*a11);
+  a08=(a08/a25);
+  a38=(a08/a25);
+  a41=(a38*a37);
+  a27=(a27+a41);
+  a27=(a04*a27);
+  a27=(a31*a27);
+  a08=(a08*a04);
+  a41=(a08*a36);
+  a27=(a27+a41);
+  a43=(a43+a27);
+  a43=(-a43);
+  if (res[0]!=0) res[0][18]=a43;
+  a43=(a13/a25);
+  a27=(a09*a23);
+  a27=(a27/a25);
+  a41=(a27/a25);
+  a22=(a41*a37);
+  a22=(a43+a22);
+  a22=(a32*a22);
+  a45=(a27*a45);
+  a22=(a22+a45);
+  a39=(a39/a25);
+  a45=(a43/a25);
+  a37=(a45*a37);
+  a39=(a39+a37);
+  a39=(a04*a39);
+  a39=(a31*a39);
+  a43=(a43*a04);
+  a36=(a43*a36);
+  a39=(a39+a36);
+  a22=(a22+a39);
+  a22=(-a22);
+  if (res[0]!=0) res[0][19]=a22;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a22=(a04/a29);
+  a22=(a03*a22);
+  a39=(a19*a22);
+  a39=(a39+a00);
+  a36=(a24/a29);
+  a39=(a39+a36);
+  if (res[0]!=0) res[0][24]=a39;
+  a39=(a10*a22);
+  a36=(a08/a29);
+  a39=(a39+a36);
+  a39=(-a39);
+  if (res[0]!=0) res[0][25]=a39;
+  a22=(a27*a22);
+  a39=(a43/a29);
+  a22=(a22+a39);
+  a22=(-a22);
+  if (res[0]!=0) res[0][26]=a22;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a07=(a07/a28);
+  a07=(a07/a29);
+  a22=(CLIMB_R(1.)/a28);
+  a39=(a22/a03);
+  a07=(a07-a39);
+  a36=(a04*a07);
+  a36=(a36+a39);
+  a36=(a03*a36);
+  a36=(a36+a22);
+  a22=(a19*a36);
+  a39=(a24*a07);
+  a22=(a22+a39);
+  if (res[0]!=0) res[0][31]=a22;
+  a22=(a10*a36);
+  a22=(a02-a22);
+  a39=(a08*a07);
+  a22=(a22-a39);
+  if (res[0]!=0) res[0][32]=a22;
+  a36=(a27*a36);
+  a07=(a43*a07);
+  a36=(a36+a07);
+  a36=(-a36);
+  if (res[0]!=0) res[0][33]=a36;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a16=CLIMB_F(cos)(a16);
+  a15=(a15*a16);
+  a21=(a21*a15);
+  a21=(a12*a21);
+  a23=(a23*a21);
+  a18=(a18*a15);
+  a12=(a12*a18);
+  a18=(a11*a12);
+  a23=(a23-a18);
+  a23=(a23/a25);
+  a35=(a35*a12);
+  a17=(a17*a15);
+  a14=(a14*a17);
+  a14=(a09*a14);
+  a35=(a35-a14);
+  a17=(a09*a35);
+  a13=(a13*a21);
+  a15=(a09*a21);
+  a11=(a11*a15);
+  a13=(a13+a11);
+  a17=(a17-a13);
+  a34=(a34*a17);
+  a34=(a23-a34);
+  a13=(a32*a34);
+  a35=(a35/a25);
+  a40=(a40*a17);
+  a35=(a35-a40);
+  a40=(a35/a03);
+  a40=(a40-a34);
+  a06=(a06*a40);
+  a06=(a06/a28);
+  a44=(a44*a21);
+  a14=(a14+a44);
+  a14=(a14/a25);
+  a42=(a42*a17);
+  a14=(a14+a42);
+  a42=(a34/a03);
+  a42=(a14+a42);
+  a26=(a26*a42);
+  a06=(a06+a26);
+  a06=(a06/a29);
+  a34=(a03*a34);
+  a34=(a35+a34);
+  a05=(a05*a34);
+  a06=(a06-a05);
+  a30=(a30*a42);
+  a06=(a06-a30);
+  a05=(a04*a06);
+  a05=(a05+a30);
+  a03=(a03*a05);
+  a33=(a33*a42);
+  a03=(a03+a33);
+  a19=(a19*a03);
+  a13=(a13+a19);
+  a35=(a04*a35);
+  a35=(a31*a35);
+  a24=(a24*a06);
+  a35=(a35+a24);
+  a13=(a13+a35);
+  if (res[0]!=0) res[0][45]=a13;
+  a10=(a10*a03);
+  a14=(a32*a14);
+  a10=(a10-a14);
+  a38=(a38*a17);
+  a23=(a23-a38);
+  a23=(a04*a23);
+  a23=(a31*a23);
+  a08=(a08*a06);
+  a23=(a23+a08);
+  a10=(a10+a23);
+  a10=(-a10);
+  if (res[0]!=0) res[0][46]=a10;
+  a27=(a27*a03);
+  a09=(a09*a12);
+  a09=(a09/a25);
+  a41=(a41*a17);
+  a09=(a09+a41);
+  a32=(a32*a09);
+  a27=(a27-a32);
+  a15=(a15/a25);
+  a45=(a45*a17);
+  a15=(a15-a45);
+  a04=(a04*a15);
+  a31=(a31*a04);
+  a43=(a43*a06);
+  a31=(a31+a43);
+  a27=(a27+a31);
+  a27=(-a27);
+  if (res[0]!=0) res[0][47]=a27;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f75(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_c_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f76(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][3];
+  a02=arg[1][0];
+  a03=(a01*a02);
+  a04=CLIMB_F(cos)(a00);
+  a05=(a03*a04);
+  a06=arg[1][4];
+  a07=arg[1][1];
+  a08=(a06*a07);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a09=(a09*a11);
+  a11=CLIMB_F(cos)(a09);
+  a12=(a04*a11);
+  a00=CLIMB_F(sin)(a00);
+  a09=CLIMB_F(sin)(a09);
+  a13=(a00*a09);
+  a12=(a12-a13);
+  a12=(a08*a12);
+  a05=(a05-a12);
+  a12=arg[1][2];
+  a13=(a12*a07);
+  a14=(a13*a04);
+  a05=(a05+a14);
+  a03=(a03*a00);
+  a14=(a00*a11);
+  a04=(a04*a09);
+  a14=(a14+a04);
+  a08=(a08*a14);
+  a03=(a03-a08);
+  a13=(a13*a00);
+  a03=(a03+a13);
+  a13=(a05*a03);
+  a00=(a02+a07);
+  a08=arg[1][5];
+  a14=arg[1][6];
+  a08=(a08+a14);
+  a01=casadi_sq(a01);
+  a01=(a01*a02);
+  a08=(a08+a01);
+  a01=casadi_sq(a06);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=casadi_sq(a12);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=-CLIMB_R(2.);
+  a01=(a01*a06);
+  a01=(a01*a12);
+  a01=(a01*a07);
+  a01=(a01*a11);
+  a08=(a08+a01);
+  a08=(a00*a08);
+  a01=casadi_sq(a03);
+  a01=(a08-a01);
+  a11=(a00*a01);
+  a07=(a00*a05);
+  a12=(a05*a07);
+  a11=(a11-a12);
+  a13=(a13/a11);
+  a12=arg[1][11];
+  a06=CLIMB_R(1.);
+  a02=arg[1][12];
+  a06=(a06+a02);
+  a02=arg[0][3];
+  a14=arg[0][4];
+  a01=(a01/a11);
+  a04=(a01/a12);
+  a04=(a04-a13);
+  a04=(a14*a04);
+  a09=casadi_sq(a05);
+  a08=(a08-a09);
+  a08=(a08/a11);
+  a09=(a13/a12);
+  a09=(a08-a09);
+  a04=(a04/a09);
+  a04=(a02+a04);
+  a15=(a12*a13);
+  a15=(a01+a15);
+  a04=(a04/a15);
+  a15=(a14/a12);
+  a15=(a15/a09);
+  a04=(a04-a15);
+  a16=(a06*a04);
+  a16=(a16+a15);
+  a12=(a12*a16);
+  a09=(a14/a09);
+  a12=(a12+a09);
+  a13=(a13*a12);
+  a13=(a13-a02);
+  a01=(a01*a06);
+  a01=(a01*a04);
+  a13=(a13+a01);
+  if (res[0]!=0) res[0][3]=a13;
+  a08=(a08*a12);
+  a14=(a14-a08);
+  a05=(a03*a05);
+  a05=(a05/a11);
+  a05=(a05*a06);
+  a05=(a05*a04);
+  a14=(a14-a05);
+  if (res[0]!=0) res[0][4]=a14;
+  a14=arg[0][5];
+  a00=(a00*a03);
+  a00=(a00/a11);
+  a00=(a00*a12);
+  a14=(a14+a00);
+  a07=(a07/a11);
+  a07=(a07*a06);
+  a07=(a07*a04);
+  a14=(a14+a07);
+  a14=(-a14);
+  if (res[0]!=0) res[0][5]=a14;
+  a14=CLIMB_R(3.1415926535897931e+00);
+  a14=(a14+a10);
+  if (res[0]!=0) res[0][6]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f77(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[1][11];
+  a04=arg[1][12];
+  a04=(a02+a04);
+  a05=arg[0][3];
+  a06=arg[0][4];
+  a07=arg[1][0];
+  a08=arg[1][1];
+  a09=(a07+a08);
+  a10=arg[1][5];
+  a11=arg[1][6];
+  a10=(a10+a11);
+  a11=arg[1][3];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a10=(a10+a12);
+  a12=arg[1][4];
+  a13=casadi_sq(a12);
+  a13=(a13*a08);
+  a10=(a10+a13);
+  a13=arg[1][2];
+  a14=casadi_sq(a13);
+  a14=(a14*a08);
+  a10=(a10+a14);
+  a14=-CLIMB_R(2.);
+  a14=(a14*a12);
+  a14=(a14*a13);
+  a14=(a14*a08);
+  a15=arg[1][10];
+  a16=arg[0][6];
+  a17=CLIMB_F(sin)(a16);
+  a17=(a15*a17);
+  a18=CLIMB_F(cos)(a17);
+  a19=(a14*a18);
+  a10=(a10+a19);
+  a10=(a09*a10);
+  a11=(a11*a07);
+  a07=arg[0][2];
+  a19=CLIMB_F(sin)(a07);
+  a20=(a11*a19);
+  a12=(a12*a08);
+  a21=(a19*a18);
+  a07=CLIMB_F(cos)(a07);
+  a17=CLIMB_F(sin)(a17);
+  a22=(a07*a17);
+  a21=(a21+a22);
+  a22=(a12*a21);
+  a23=(a20-a22);
+  a13=(a13*a08);
+  a08=(a13*a19);
+  a23=(a23+a08);
+  a24=casadi_sq(a23);
+  a24=(a10-a24);
+  a25=(a09*a24);
+  a11=(a11*a07);
+  a18=(a07*a18);
+  a19=(a19*a17);
+  a18=(a18-a19);
+  a19=(a12*a18);
+  a11=(a11-a19);
+  a13=(a13*a07);
+  a11=(a11+a13);
+  a13=(a09*a11);
+  a07=(a11*a13);
+  a25=(a25-a07);
+  a24=(a24/a25);
+  a07=(a24/a03);
+  a19=(a11*a23);
+  a19=(a19/a25);
+  a07=(a07-a19);
+  a26=(a06*a07);
+  a27=casadi_sq(a11);
+  a10=(a10-a27);
+  a10=(a10/a25);
+  a28=(a19/a03);
+  a28=(a10-a28);
+  a26=(a26/a28);
+  a05=(a05+a26);
+  a29=(a03*a19);
+  a29=(a24+a29);
+  a05=(a05/a29);
+  a30=(a06/a03);
+  a30=(a30/a28);
+  a31=(a05-a30);
+  a32=(a04*a31);
+  a32=(a32+a30);
+  a32=(a03*a32);
+  a33=(a06/a28);
+  a32=(a32+a33);
+  a22=(a22-a20);
+  a22=(a22-a08);
+  a08=(a23*a22);
+  a20=(a08+a27);
+  a20=(a20/a25);
+  a34=(a19/a25);
+  a35=(a23+a23);
+  a36=(a35*a11);
+  a37=(a09*a36);
+  a38=(a13*a22);
+  a39=(a09*a22);
+  a40=(a11*a39);
+  a38=(a38+a40);
+  a37=(a37+a38);
+  a38=(a34*a37);
+  a20=(a20+a38);
+  a38=(a32*a20);
+  a40=(a24/a25);
+  a41=(a40*a37);
+  a36=(a36/a25);
+  a41=(a41-a36);
+  a36=(a41/a03);
+  a36=(a36-a20);
+  a36=(a06*a36);
+  a36=(a36/a28);
+  a26=(a26/a28);
+  a42=(a10/a25);
+  a43=(a42*a37);
+  a44=(a11+a11);
+  a22=(a44*a22);
+  a22=(a22/a25);
+  a43=(a43-a22);
+  a22=(a20/a03);
+  a22=(a43-a22);
+  a45=(a26*a22);
+  a36=(a36-a45);
+  a36=(a36/a29);
+  a05=(a05/a29);
+  a20=(a03*a20);
+  a20=(a41+a20);
+  a20=(a05*a20);
+  a36=(a36-a20);
+  a30=(a30/a28);
+  a20=(a30*a22);
+  a36=(a36+a20);
+  a45=(a04*a36);
+  a45=(a45-a20);
+  a45=(a03*a45);
+  a33=(a33/a28);
+  a22=(a33*a22);
+  a45=(a45-a22);
+  a22=(a19*a45);
+  a38=(a38+a22);
+  a41=(a04*a41);
+  a41=(a31*a41);
+  a24=(a24*a04);
+  a22=(a24*a36);
+  a41=(a41+a22);
+  a38=(a38+a41);
+  if (res[0]!=0) res[0][17]=a38;
+  a43=(a32*a43);
+  a38=(a10*a45);
+  a43=(a43+a38);
+  a27=(a27+a08);
+  a27=(a27/a25);
+  a08=(a23*a11);
+  a08=(a08/a25);
+  a38=(a08/a25);
+  a41=(a38*a37);
+  a27=(a27+a41);
+  a27=(a04*a27);
+  a27=(a31*a27);
+  a08=(a08*a04);
+  a41=(a08*a36);
+  a27=(a27+a41);
+  a43=(a43+a27);
+  a43=(-a43);
+  if (res[0]!=0) res[0][18]=a43;
+  a43=(a13/a25);
+  a27=(a09*a23);
+  a27=(a27/a25);
+  a41=(a27/a25);
+  a22=(a41*a37);
+  a22=(a43+a22);
+  a22=(a32*a22);
+  a45=(a27*a45);
+  a22=(a22+a45);
+  a39=(a39/a25);
+  a45=(a43/a25);
+  a37=(a45*a37);
+  a39=(a39+a37);
+  a39=(a04*a39);
+  a39=(a31*a39);
+  a43=(a43*a04);
+  a36=(a43*a36);
+  a39=(a39+a36);
+  a22=(a22+a39);
+  a22=(-a22);
+  if (res[0]!=0) res[0][19]=a22;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a22=(a04/a29);
+  a22=(a03*a22);
+  a39=(a19*a22);
+  a39=(a39+a00);
+  a36=(a24/a29);
+  a39=(a39+a36);
+  if (res[0]!=0) res[0][24]=a39;
+  a39=(a10*a22);
+  a36=(a08/a29);
+  a39=(a39+a36);
+  a39=(-a39);
+  if (res[0]!=0) res[0][25]=a39;
+  a22=(a27*a22);
+  a39=(a43/a29);
+  a22=(a22+a39);
+  a22=(-a22);
+  if (res[0]!=0) res[0][26]=a22;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a07=(a07/a28);
+  a07=(a07/a29);
+  a22=(CLIMB_R(1.)/a28);
+  a39=(a22/a03);
+  a07=(a07-a39);
+  a36=(a04*a07);
+  a36=(a36+a39);
+  a36=(a03*a36);
+  a36=(a36+a22);
+  a22=(a19*a36);
+  a39=(a24*a07);
+  a22=(a22+a39);
+  if (res[0]!=0) res[0][31]=a22;
+  a22=(a10*a36);
+  a22=(a02-a22);
+  a39=(a08*a07);
+  a22=(a22-a39);
+  if (res[0]!=0) res[0][32]=a22;
+  a36=(a27*a36);
+  a07=(a43*a07);
+  a36=(a36+a07);
+  a36=(-a36);
+  if (res[0]!=0) res[0][33]=a36;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a16=CLIMB_F(cos)(a16);
+  a15=(a15*a16);
+  a21=(a21*a15);
+  a21=(a12*a21);
+  a23=(a23*a21);
+  a18=(a18*a15);
+  a12=(a12*a18);
+  a18=(a11*a12);
+  a23=(a23-a18);
+  a23=(a23/a25);
+  a35=(a35*a12);
+  a17=(a17*a15);
+  a14=(a14*a17);
+  a14=(a09*a14);
+  a35=(a35-a14);
+  a17=(a09*a35);
+  a13=(a13*a21);
+  a15=(a09*a21);
+  a11=(a11*a15);
+  a13=(a13+a11);
+  a17=(a17-a13);
+  a34=(a34*a17);
+  a34=(a23-a34);
+  a13=(a32*a34);
+  a35=(a35/a25);
+  a40=(a40*a17);
+  a35=(a35-a40);
+  a40=(a35/a03);
+  a40=(a40-a34);
+  a06=(a06*a40);
+  a06=(a06/a28);
+  a44=(a44*a21);
+  a14=(a14+a44);
+  a14=(a14/a25);
+  a42=(a42*a17);
+  a14=(a14+a42);
+  a42=(a34/a03);
+  a42=(a14+a42);
+  a26=(a26*a42);
+  a06=(a06+a26);
+  a06=(a06/a29);
+  a34=(a03*a34);
+  a34=(a35+a34);
+  a05=(a05*a34);
+  a06=(a06-a05);
+  a30=(a30*a42);
+  a06=(a06-a30);
+  a05=(a04*a06);
+  a05=(a05+a30);
+  a03=(a03*a05);
+  a33=(a33*a42);
+  a03=(a03+a33);
+  a19=(a19*a03);
+  a13=(a13+a19);
+  a35=(a04*a35);
+  a35=(a31*a35);
+  a24=(a24*a06);
+  a35=(a35+a24);
+  a13=(a13+a35);
+  if (res[0]!=0) res[0][45]=a13;
+  a10=(a10*a03);
+  a14=(a32*a14);
+  a10=(a10-a14);
+  a38=(a38*a17);
+  a23=(a23-a38);
+  a23=(a04*a23);
+  a23=(a31*a23);
+  a08=(a08*a06);
+  a23=(a23+a08);
+  a10=(a10+a23);
+  a10=(-a10);
+  if (res[0]!=0) res[0][46]=a10;
+  a27=(a27*a03);
+  a09=(a09*a12);
+  a09=(a09/a25);
+  a41=(a41*a17);
+  a09=(a09+a41);
+  a32=(a32*a09);
+  a27=(a27-a32);
+  a15=(a15/a25);
+  a45=(a45*a17);
+  a15=(a15-a45);
+  a04=(a04*a15);
+  a31=(a31*a04);
+  a43=(a43*a06);
+  a31=(a31+a43);
+  a27=(a27+a31);
+  a27=(-a27);
+  if (res[0]!=0) res[0][47]=a27;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f78(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_reverse_c_pos_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f79(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_c_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_c_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_reverse_c_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_c_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_c_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_c_pos:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=arg[1][5];
+  a05=arg[1][6];
+  a04=(a04+a05);
+  a05=arg[1][3];
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1][4];
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1][2];
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-CLIMB_R(2.);
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a09=(a09*a11);
+  a11=CLIMB_F(cos)(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=CLIMB_F(sin)(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a12=(a01*a11);
+  a00=CLIMB_F(cos)(a00);
+  a09=CLIMB_F(sin)(a09);
+  a13=(a00*a09);
+  a12=(a12+a13);
+  a12=(a06*a12);
+  a08=(a08-a12);
+  a07=(a07*a02);
+  a02=(a07*a01);
+  a08=(a08+a02);
+  a02=casadi_sq(a08);
+  a02=(a04-a02);
+  a12=(a03*a02);
+  a05=(a05*a00);
+  a11=(a00*a11);
+  a01=(a01*a09);
+  a11=(a11-a01);
+  a06=(a06*a11);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a12=(a12-a00);
+  a02=(a02/a12);
+  a00=CLIMB_R(1.);
+  a06=arg[1][12];
+  a00=(a00+a06);
+  a06=(a02*a00);
+  a11=arg[0][4];
+  a01=arg[1][11];
+  a09=(a11/a01);
+  a13=casadi_sq(a05);
+  a04=(a04-a13);
+  a04=(a04/a12);
+  a13=(a05*a08);
+  a13=(a13/a12);
+  a14=(a13/a01);
+  a14=(a04+a14);
+  a09=(a09/a14);
+  a15=(a02/a01);
+  a15=(a13+a15);
+  a15=(a11*a15);
+  a15=(a15/a14);
+  a16=arg[0][3];
+  a15=(a15-a16);
+  a17=(a01*a13);
+  a02=(a02-a17);
+  a15=(a15/a02);
+  a15=(a09-a15);
+  a06=(a06*a15);
+  a02=(a00*a15);
+  a02=(a02-a09);
+  a01=(a01*a02);
+  a14=(a11/a14);
+  a01=(a01-a14);
+  a13=(a13*a01);
+  a16=(a16+a13);
+  a06=(a06-a16);
+  if (res[0]!=0) res[0][3]=a06;
+  a04=(a04*a01);
+  a11=(a11+a04);
+  a05=(a08*a05);
+  a05=(a05/a12);
+  a05=(a05*a00);
+  a05=(a05*a15);
+  a11=(a11-a05);
+  if (res[0]!=0) res[0][4]=a11;
+  a03=(a03*a08);
+  a03=(a03/a12);
+  a03=(a03*a01);
+  a01=arg[0][5];
+  a03=(a03-a01);
+  a07=(a07/a12);
+  a07=(a07*a00);
+  a07=(a07*a15);
+  a03=(a03-a07);
+  if (res[0]!=0) res[0][5]=a03;
+  a03=CLIMB_R(3.1415926535897931e+00);
+  a03=(a03+a10);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f80(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_c_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_c_pos_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[0][4];
+  a04=arg[1][11];
+  a05=(a03/a04);
+  a06=arg[1][0];
+  a07=arg[1][1];
+  a08=(a06+a07);
+  a09=arg[1][5];
+  a10=arg[1][6];
+  a09=(a09+a10);
+  a10=arg[1][3];
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1][4];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1][2];
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-CLIMB_R(2.);
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1][10];
+  a15=arg[0][6];
+  a16=CLIMB_F(sin)(a15);
+  a16=(a14*a16);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a13*a17);
+  a09=(a09+a18);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0][2];
+  a18=CLIMB_F(cos)(a06);
+  a19=(a10*a18);
+  a11=(a11*a07);
+  a20=(a18*a17);
+  a06=CLIMB_F(sin)(a06);
+  a16=CLIMB_F(sin)(a16);
+  a21=(a06*a16);
+  a20=(a20-a21);
+  a21=(a11*a20);
+  a19=(a19-a21);
+  a12=(a12*a07);
+  a07=(a12*a18);
+  a19=(a19+a07);
+  a07=casadi_sq(a19);
+  a21=(a09-a07);
+  a10=(a10*a06);
+  a17=(a06*a17);
+  a18=(a18*a16);
+  a17=(a17+a18);
+  a18=(a11*a17);
+  a22=(a10-a18);
+  a12=(a12*a06);
+  a22=(a22+a12);
+  a06=casadi_sq(a22);
+  a09=(a09-a06);
+  a06=(a08*a09);
+  a23=(a08*a19);
+  a24=(a19*a23);
+  a06=(a06-a24);
+  a21=(a21/a06);
+  a24=(a19*a22);
+  a24=(a24/a06);
+  a25=(a24/a04);
+  a25=(a21+a25);
+  a05=(a05/a25);
+  a09=(a09/a06);
+  a26=(a09/a04);
+  a26=(a24+a26);
+  a27=(a03*a26);
+  a27=(a27/a25);
+  a28=arg[0][3];
+  a28=(a27-a28);
+  a29=(a04*a24);
+  a29=(a09-a29);
+  a28=(a28/a29);
+  a30=(a05-a28);
+  a31=arg[1][12];
+  a31=(a02+a31);
+  a32=(a09/a06);
+  a33=(a22+a22);
+  a34=(a33*a19);
+  a35=(a08*a34);
+  a18=(a18-a10);
+  a18=(a18-a12);
+  a12=(a23*a18);
+  a10=(a08*a18);
+  a36=(a19*a10);
+  a12=(a12+a36);
+  a35=(a35+a12);
+  a12=(a32*a35);
+  a34=(a34/a06);
+  a12=(a12-a34);
+  a34=(a31*a12);
+  a34=(a30*a34);
+  a09=(a09*a31);
+  a36=(a05/a25);
+  a37=(a21/a06);
+  a38=(a37*a35);
+  a39=(a19+a19);
+  a40=(a39*a18);
+  a40=(a40/a06);
+  a38=(a38-a40);
+  a18=(a22*a18);
+  a40=(a18+a07);
+  a40=(a40/a06);
+  a41=(a24/a06);
+  a42=(a41*a35);
+  a40=(a40+a42);
+  a42=(a40/a04);
+  a42=(a38+a42);
+  a43=(a36*a42);
+  a44=(a12/a04);
+  a44=(a40+a44);
+  a44=(a03*a44);
+  a44=(a44/a25);
+  a27=(a27/a25);
+  a45=(a27*a42);
+  a44=(a44-a45);
+  a44=(a44/a29);
+  a28=(a28/a29);
+  a45=(a04*a40);
+  a12=(a12-a45);
+  a12=(a28*a12);
+  a44=(a44-a12);
+  a44=(a43+a44);
+  a12=(a09*a44);
+  a34=(a34-a12);
+  a12=(a31*a30);
+  a12=(a12-a05);
+  a12=(a04*a12);
+  a05=(a03/a25);
+  a12=(a12-a05);
+  a40=(a12*a40);
+  a45=(a31*a44);
+  a43=(a43-a45);
+  a43=(a04*a43);
+  a05=(a05/a25);
+  a42=(a05*a42);
+  a43=(a43+a42);
+  a42=(a24*a43);
+  a40=(a40+a42);
+  a34=(a34-a40);
+  if (res[0]!=0) res[0][17]=a34;
+  a38=(a12*a38);
+  a34=(a21*a43);
+  a38=(a38+a34);
+  a07=(a07+a18);
+  a07=(a07/a06);
+  a18=(a22*a19);
+  a18=(a18/a06);
+  a34=(a18/a06);
+  a40=(a34*a35);
+  a07=(a07+a40);
+  a07=(a31*a07);
+  a07=(a30*a07);
+  a18=(a18*a31);
+  a40=(a18*a44);
+  a07=(a07-a40);
+  a38=(a38-a07);
+  if (res[0]!=0) res[0][18]=a38;
+  a38=(a23/a06);
+  a07=(a08*a22);
+  a07=(a07/a06);
+  a40=(a07/a06);
+  a42=(a40*a35);
+  a42=(a38+a42);
+  a42=(a12*a42);
+  a43=(a07*a43);
+  a42=(a42+a43);
+  a10=(a10/a06);
+  a43=(a38/a06);
+  a35=(a43*a35);
+  a10=(a10+a35);
+  a10=(a31*a10);
+  a10=(a30*a10);
+  a38=(a38*a31);
+  a44=(a38*a44);
+  a10=(a10-a44);
+  a42=(a42-a10);
+  if (res[0]!=0) res[0][19]=a42;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a42=(a09/a29);
+  a10=(a31/a29);
+  a10=(a04*a10);
+  a44=(a24*a10);
+  a44=(a02+a44);
+  a42=(a42-a44);
+  if (res[0]!=0) res[0][24]=a42;
+  a42=(a21*a10);
+  a44=(a18/a29);
+  a42=(a42-a44);
+  if (res[0]!=0) res[0][25]=a42;
+  a10=(a07*a10);
+  a42=(a38/a29);
+  a10=(a10-a42);
+  if (res[0]!=0) res[0][26]=a10;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a10=(CLIMB_R(1.)/a25);
+  a42=(a10/a04);
+  a26=(a26/a25);
+  a26=(a26/a29);
+  a26=(a42-a26);
+  a44=(a09*a26);
+  a35=(a31*a26);
+  a35=(a35-a42);
+  a35=(a04*a35);
+  a35=(a35-a10);
+  a10=(a24*a35);
+  a44=(a44-a10);
+  if (res[0]!=0) res[0][31]=a44;
+  a44=(a21*a35);
+  a44=(a02+a44);
+  a10=(a18*a26);
+  a44=(a44-a10);
+  if (res[0]!=0) res[0][32]=a44;
+  a35=(a07*a35);
+  a26=(a38*a26);
+  a35=(a35-a26);
+  if (res[0]!=0) res[0][33]=a35;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a15=CLIMB_F(cos)(a15);
+  a14=(a14*a15);
+  a20=(a20*a14);
+  a20=(a11*a20);
+  a33=(a33*a20);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a33=(a33-a13);
+  a16=(a33/a06);
+  a33=(a08*a33);
+  a17=(a17*a14);
+  a11=(a11*a17);
+  a23=(a23*a11);
+  a17=(a08*a11);
+  a14=(a19*a17);
+  a23=(a23+a14);
+  a33=(a33-a23);
+  a32=(a32*a33);
+  a16=(a16-a32);
+  a32=(a31*a16);
+  a32=(a30*a32);
+  a22=(a22*a11);
+  a19=(a19*a20);
+  a22=(a22-a19);
+  a22=(a22/a06);
+  a41=(a41*a33);
+  a41=(a22-a41);
+  a19=(a41/a04);
+  a39=(a39*a11);
+  a13=(a13+a39);
+  a13=(a13/a06);
+  a37=(a37*a33);
+  a13=(a13+a37);
+  a19=(a19-a13);
+  a36=(a36*a19);
+  a37=(a16/a04);
+  a37=(a41+a37);
+  a03=(a03*a37);
+  a03=(a03/a25);
+  a27=(a27*a19);
+  a03=(a03-a27);
+  a03=(a03/a29);
+  a29=(a04*a41);
+  a16=(a16-a29);
+  a28=(a28*a16);
+  a03=(a03-a28);
+  a03=(a36+a03);
+  a09=(a09*a03);
+  a32=(a32-a09);
+  a41=(a12*a41);
+  a09=(a31*a03);
+  a36=(a36-a09);
+  a04=(a04*a36);
+  a05=(a05*a19);
+  a04=(a04+a05);
+  a24=(a24*a04);
+  a41=(a41+a24);
+  a32=(a32-a41);
+  if (res[0]!=0) res[0][45]=a32;
+  a21=(a21*a04);
+  a13=(a12*a13);
+  a21=(a21-a13);
+  a34=(a34*a33);
+  a22=(a22-a34);
+  a22=(a31*a22);
+  a22=(a30*a22);
+  a18=(a18*a03);
+  a22=(a22-a18);
+  a21=(a21-a22);
+  if (res[0]!=0) res[0][46]=a21;
+  a07=(a07*a04);
+  a08=(a08*a20);
+  a08=(a08/a06);
+  a40=(a40*a33);
+  a08=(a08+a40);
+  a12=(a12*a08);
+  a07=(a07-a12);
+  a17=(a17/a06);
+  a43=(a43*a33);
+  a17=(a17-a43);
+  a31=(a31*a17);
+  a30=(a30*a31);
+  a38=(a38*a03);
+  a30=(a30-a38);
+  a07=(a07-a30);
+  if (res[0]!=0) res[0][47]=a07;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f81(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_c_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f82(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=arg[1][5];
+  a05=arg[1][6];
+  a04=(a04+a05);
+  a05=arg[1][3];
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1][4];
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1][2];
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-CLIMB_R(2.);
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a09=(a09*a11);
+  a11=CLIMB_F(cos)(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=CLIMB_F(sin)(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a12=(a01*a11);
+  a00=CLIMB_F(cos)(a00);
+  a09=CLIMB_F(sin)(a09);
+  a13=(a00*a09);
+  a12=(a12+a13);
+  a12=(a06*a12);
+  a08=(a08-a12);
+  a07=(a07*a02);
+  a02=(a07*a01);
+  a08=(a08+a02);
+  a02=casadi_sq(a08);
+  a02=(a04-a02);
+  a12=(a03*a02);
+  a05=(a05*a00);
+  a11=(a00*a11);
+  a01=(a01*a09);
+  a11=(a11-a01);
+  a06=(a06*a11);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a12=(a12-a00);
+  a02=(a02/a12);
+  a00=CLIMB_R(1.);
+  a06=arg[1][12];
+  a00=(a00+a06);
+  a06=(a02*a00);
+  a11=arg[0][4];
+  a01=arg[1][11];
+  a09=(a11/a01);
+  a13=casadi_sq(a05);
+  a04=(a04-a13);
+  a04=(a04/a12);
+  a13=(a05*a08);
+  a13=(a13/a12);
+  a14=(a13/a01);
+  a14=(a04+a14);
+  a09=(a09/a14);
+  a15=(a02/a01);
+  a15=(a13+a15);
+  a15=(a11*a15);
+  a15=(a15/a14);
+  a16=arg[0][3];
+  a15=(a15-a16);
+  a17=(a01*a13);
+  a02=(a02-a17);
+  a15=(a15/a02);
+  a15=(a09-a15);
+  a06=(a06*a15);
+  a02=(a00*a15);
+  a02=(a02-a09);
+  a01=(a01*a02);
+  a14=(a11/a14);
+  a01=(a01-a14);
+  a13=(a13*a01);
+  a16=(a16+a13);
+  a06=(a06-a16);
+  if (res[0]!=0) res[0][3]=a06;
+  a04=(a04*a01);
+  a11=(a11+a04);
+  a05=(a08*a05);
+  a05=(a05/a12);
+  a05=(a05*a00);
+  a05=(a05*a15);
+  a11=(a11-a05);
+  if (res[0]!=0) res[0][4]=a11;
+  a03=(a03*a08);
+  a03=(a03/a12);
+  a03=(a03*a01);
+  a01=arg[0][5];
+  a03=(a03-a01);
+  a07=(a07/a12);
+  a07=(a07*a00);
+  a07=(a07*a15);
+  a03=(a03-a07);
+  if (res[0]!=0) res[0][5]=a03;
+  a03=CLIMB_R(3.1415926535897931e+00);
+  a03=(a03+a10);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f83(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[0][4];
+  a04=arg[1][11];
+  a05=(a03/a04);
+  a06=arg[1][0];
+  a07=arg[1][1];
+  a08=(a06+a07);
+  a09=arg[1][5];
+  a10=arg[1][6];
+  a09=(a09+a10);
+  a10=arg[1][3];
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1][4];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1][2];
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-CLIMB_R(2.);
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1][10];
+  a15=arg[0][6];
+  a16=CLIMB_F(sin)(a15);
+  a16=(a14*a16);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a13*a17);
+  a09=(a09+a18);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0][2];
+  a18=CLIMB_F(cos)(a06);
+  a19=(a10*a18);
+  a11=(a11*a07);
+  a20=(a18*a17);
+  a06=CLIMB_F(sin)(a06);
+  a16=CLIMB_F(sin)(a16);
+  a21=(a06*a16);
+  a20=(a20-a21);
+  a21=(a11*a20);
+  a19=(a19-a21);
+  a12=(a12*a07);
+  a07=(a12*a18);
+  a19=(a19+a07);
+  a07=casadi_sq(a19);
+  a21=(a09-a07);
+  a10=(a10*a06);
+  a17=(a06*a17);
+  a18=(a18*a16);
+  a17=(a17+a18);
+  a18=(a11*a17);
+  a22=(a10-a18);
+  a12=(a12*a06);
+  a22=(a22+a12);
+  a06=casadi_sq(a22);
+  a09=(a09-a06);
+  a06=(a08*a09);
+  a23=(a08*a19);
+  a24=(a19*a23);
+  a06=(a06-a24);
+  a21=(a21/a06);
+  a24=(a19*a22);
+  a24=(a24/a06);
+  a25=(a24/a04);
+  a25=(a21+a25);
+  a05=(a05/a25);
+  a09=(a09/a06);
+  a26=(a09/a04);
+  a26=(a24+a26);
+  a27=(a03*a26);
+  a27=(a27/a25);
+  a28=arg[0][3];
+  a28=(a27-a28);
+  a29=(a04*a24);
+  a29=(a09-a29);
+  a28=(a28/a29);
+  a30=(a05-a28);
+  a31=arg[1][12];
+  a31=(a02+a31);
+  a32=(a09/a06);
+  a33=(a22+a22);
+  a34=(a33*a19);
+  a35=(a08*a34);
+  a18=(a18-a10);
+  a18=(a18-a12);
+  a12=(a23*a18);
+  a10=(a08*a18);
+  a36=(a19*a10);
+  a12=(a12+a36);
+  a35=(a35+a12);
+  a12=(a32*a35);
+  a34=(a34/a06);
+  a12=(a12-a34);
+  a34=(a31*a12);
+  a34=(a30*a34);
+  a09=(a09*a31);
+  a36=(a05/a25);
+  a37=(a21/a06);
+  a38=(a37*a35);
+  a39=(a19+a19);
+  a40=(a39*a18);
+  a40=(a40/a06);
+  a38=(a38-a40);
+  a18=(a22*a18);
+  a40=(a18+a07);
+  a40=(a40/a06);
+  a41=(a24/a06);
+  a42=(a41*a35);
+  a40=(a40+a42);
+  a42=(a40/a04);
+  a42=(a38+a42);
+  a43=(a36*a42);
+  a44=(a12/a04);
+  a44=(a40+a44);
+  a44=(a03*a44);
+  a44=(a44/a25);
+  a27=(a27/a25);
+  a45=(a27*a42);
+  a44=(a44-a45);
+  a44=(a44/a29);
+  a28=(a28/a29);
+  a45=(a04*a40);
+  a12=(a12-a45);
+  a12=(a28*a12);
+  a44=(a44-a12);
+  a44=(a43+a44);
+  a12=(a09*a44);
+  a34=(a34-a12);
+  a12=(a31*a30);
+  a12=(a12-a05);
+  a12=(a04*a12);
+  a05=(a03/a25);
+  a12=(a12-a05);
+  a40=(a12*a40);
+  a45=(a31*a44);
+  a43=(a43-a45);
+  a43=(a04*a43);
+  a05=(a05/a25);
+  a42=(a05*a42);
+  a43=(a43+a42);
+  a42=(a24*a43);
+  a40=(a40+a42);
+  a34=(a34-a40);
+  if (res[0]!=0) res[0][17]=a34;
+  a38=(a12*a38);
+  a34=(a21*a43);
+  a38=(a38+a34);
+  a07=(a07+a18);
+  a07=(a07/a06);
+  a18=(a22*a19);
+  a18=(a18/a06);
+  a34=(a18/a06);
+  a40=(a34*a35);
+  a07=(a07+a40);
+  a07=(a31*a07);
+  a07=(a30*a07);
+  a18=(a18*a31);
+  a40=(a18*a44);
+  a07=(a07-a40);
+  a38=(a38-a07);
+  if (res[0]!=0) res[0][18]=a38;
+  a38=(a23/a06);
+  a07=(a08*a22);
+  a07=(a07/a06);
+  a40=(a07/a06);
+  a42=(a40*a35);
+  a42=(a38+a42);
+  a42=(a12*a42);
+  a43=(a07*a43);
+  a42=(a42+a43);
+  a10=(a10/a06);
+  a43=(a38/a06);
+  a35=(a43*a35);
+  a10=(a10+a35);
+  a10=(a31*a10);
+  a10=(a30*a10);
+  a38=(a38*a31);
+  a44=(a38*a44);
+  a10=(a10-a44);
+  a42=(a42-a10);
+  if (res[0]!=0) res[0][19]=a42;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a42=(a09/a29);
+  a10=(a31/a29);
+  a10=(a04*a10);
+  a44=(a24*a10);
+  a44=(a02+a44);
+  a42=(a42-a44);
+  if (res[0]!=0) res[0][24]=a42;
+  a42=(a21*a10);
+  a44=(a18/a29);
+  a42=(a42-a44);
+  if (res[0]!=0) res[0][25]=a42;
+  a10=(a07*a10);
+  a42=(a38/a29);
+  a10=(a10-a42);
+  if (res[0]!=0) res[0][26]=a10;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a10=(CLIMB_R(1.)/a25);
+  a42=(a10/a04);
+  a26=(a26/a25);
+  a26=(a26/a29);
+  a26=(a42-a26);
+  a44=(a09*a26);
+  a35=(a31*a26);
+  a35=(a35-a42);
+  a35=(a04*a35);
+  a35=(a35-a10);
+  a10=(a24*a35);
+  a44=(a44-a10);
+  if (res[0]!=0) res[0][31]=a44;
+  a44=(a21*a35);
+  a44=(a02+a44);
+  a10=(a18*a26);
+  a44=(a44-a10);
+  if (res[0]!=0) res[0][32]=a44;
+  a35=(a07*a35);
+  a26=(a38*a26);
+  a35=(a35-a26);
+  if (res[0]!=0) res[0][33]=a35;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a15=CLIMB_F(cos)(a15);
+  a14=(a14*a15);
+  a20=(a20*a14);
+  a20=(a11*a20);
+  a33=(a33*a20);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a33=(a33-a13);
+  a16=(a33/a06);
+  a33=(a08*a33);
+  a17=(a17*a14);
+  a11=(a11*a17);
+  a23=(a23*a11);
+  a17=(a08*a11);
+  a14=(a19*a17);
+  a23=(a23+a14);
+  a33=(a33-a23);
+  a32=(a32*a33);
+  a16=(a16-a32);
+  a32=(a31*a16);
+  a32=(a30*a32);
+  a22=(a22*a11);
+  a19=(a19*a20);
+  a22=(a22-a19);
+  a22=(a22/a06);
+  a41=(a41*a33);
+  a41=(a22-a41);
+  a19=(a41/a04);
+  a39=(a39*a11);
+  a13=(a13+a39);
+  a13=(a13/a06);
+  a37=(a37*a33);
+  a13=(a13+a37);
+  a19=(a19-a13);
+  a36=(a36*a19);
+  a37=(a16/a04);
+  a37=(a41+a37);
+  a03=(a03*a37);
+  a03=(a03/a25);
+  a27=(a27*a19);
+  a03=(a03-a27);
+  a03=(a03/a29);
+  a29=(a04*a41);
+  a16=(a16-a29);
+  a28=(a28*a16);
+  a03=(a03-a28);
+  a03=(a36+a03);
+  a09=(a09*a03);
+  a32=(a32-a09);
+  a41=(a12*a41);
+  a09=(a31*a03);
+  a36=(a36-a09);
+  a04=(a04*a36);
+  a05=(a05*a19);
+  a04=(a04+a05);
+  a24=(a24*a04);
+  a41=(a41+a24);
+  a32=(a32-a41);
+  if (res[0]!=0) res[0][45]=a32;
+  a21=(a21*a04);
+  a13=(a12*a13);
+  a21=(a21-a13);
+  a34=(a34*a33);
+  a22=(a22-a34);
+  a22=(a31*a22);
+  a22=(a30*a22);
+  a18=(a18*a03);
+  a22=(a22-a18);
+  a21=(a21-a22);
+  if (res[0]!=0) res[0][46]=a21;
+  a07=(a07*a04);
+  a08=(a08*a20);
+  a08=(a08/a06);
+  a40=(a40*a33);
+  a08=(a08+a40);
+  a12=(a12*a08);
+  a07=(a07-a12);
+  a17=(a17/a06);
+  a43=(a43*a33);
+  a17=(a17-a43);
+  a31=(a31*a17);
+  a30=(a30*a31);
+  a38=(a38*a03);
+  a30=(a30-a38);
+  a07=(a07-a30);
+  if (res[0]!=0) res[0][47]=a07;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f84(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_reverse_r_neg_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f85(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_r_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_r_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_reverse_r_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_r_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_r_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_r_neg:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][3];
+  a02=arg[1][0];
+  a03=(a01*a02);
+  a04=CLIMB_F(cos)(a00);
+  a05=(a03*a04);
+  a06=arg[1][4];
+  a07=arg[1][1];
+  a08=(a06*a07);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a09=(a09*a11);
+  a11=CLIMB_F(cos)(a09);
+  a12=(a04*a11);
+  a00=CLIMB_F(sin)(a00);
+  a09=CLIMB_F(sin)(a09);
+  a13=(a00*a09);
+  a12=(a12-a13);
+  a12=(a08*a12);
+  a05=(a05-a12);
+  a12=arg[1][2];
+  a13=(a12*a07);
+  a14=(a13*a04);
+  a05=(a05+a14);
+  a03=(a03*a00);
+  a14=(a00*a11);
+  a04=(a04*a09);
+  a14=(a14+a04);
+  a08=(a08*a14);
+  a03=(a03-a08);
+  a13=(a13*a00);
+  a03=(a03+a13);
+  a13=(a05*a03);
+  a00=(a02+a07);
+  a08=arg[1][5];
+  a14=arg[1][6];
+  a08=(a08+a14);
+  a01=casadi_sq(a01);
+  a01=(a01*a02);
+  a08=(a08+a01);
+  a01=casadi_sq(a06);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=casadi_sq(a12);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=-CLIMB_R(2.);
+  a01=(a01*a06);
+  a01=(a01*a12);
+  a01=(a01*a07);
+  a01=(a01*a11);
+  a08=(a08+a01);
+  a08=(a00*a08);
+  a01=casadi_sq(a03);
+  a01=(a08-a01);
+  a11=(a00*a01);
+  a07=(a00*a05);
+  a12=(a05*a07);
+  a11=(a11-a12);
+  a13=(a13/a11);
+  a12=arg[1][11];
+  a06=arg[0][4];
+  a02=(a06/a12);
+  a14=casadi_sq(a05);
+  a08=(a08-a14);
+  a08=(a08/a11);
+  a14=(a13/a12);
+  a14=(a08-a14);
+  a02=(a02/a14);
+  a04=arg[0][3];
+  a09=(a04/a12);
+  a15=CLIMB_R(1.);
+  a16=arg[1][12];
+  a15=(a15+a16);
+  a16=(a09*a15);
+  a01=(a01/a11);
+  a17=(a01/a12);
+  a17=(a17-a13);
+  a16=(a16/a17);
+  a02=(a02+a16);
+  a02=(a12*a02);
+  a14=(a06/a14);
+  a02=(a02+a14);
+  a13=(a13*a02);
+  a13=(a13-a04);
+  a01=(a09*a01);
+  a01=(a01*a15);
+  a01=(a01/a17);
+  a13=(a13+a01);
+  if (res[0]!=0) res[0][3]=a13;
+  a08=(a08*a02);
+  a06=(a06-a08);
+  a05=(a03*a05);
+  a05=(a05/a11);
+  a09=(a09*a05);
+  a09=(a09*a15);
+  a09=(a09/a17);
+  a06=(a06-a09);
+  if (res[0]!=0) res[0][4]=a06;
+  a06=arg[0][5];
+  a00=(a00*a03);
+  a00=(a00/a11);
+  a00=(a00*a02);
+  a06=(a06+a00);
+  a07=(a07/a11);
+  a07=(a07/a12);
+  a07=(a07*a04);
+  a07=(a07*a15);
+  a07=(a07/a17);
+  a06=(a06+a07);
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=CLIMB_R(3.1415926535897931e+00);
+  a06=(a06+a10);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f86(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_r_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_r_neg_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[1][11];
+  a04=arg[0][4];
+  a05=(a04/a03);
+  a06=arg[1][0];
+  a07=arg[1][1];
+  a08=(a06+a07);
+  a09=arg[1][5];
+  a10=arg[1][6];
+  a09=(a09+a10);
+  a10=arg[1][3];
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1][4];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1][2];
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-CLIMB_R(2.);
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1][10];
+  a15=arg[0][6];
+  a16=CLIMB_F(sin)(a15);
+  a16=(a14*a16);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a13*a17);
+  a09=(a09+a18);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0][2];
+  a18=CLIMB_F(cos)(a06);
+  a19=(a10*a18);
+  a11=(a11*a07);
+  a20=(a18*a17);
+  a06=CLIMB_F(sin)(a06);
+  a16=CLIMB_F(sin)(a16);
+  a21=(a06*a16);
+  a20=(a20-a21);
+  a21=(a11*a20);
+  a19=(a19-a21);
+  a12=(a12*a07);
+  a07=(a12*a18);
+  a19=(a19+a07);
+  a07=casadi_sq(a19);
+  a21=(a09-a07);
+  a10=(a10*a06);
+  a17=(a06*a17);
+  a18=(a18*a16);
+  a17=(a17+a18);
+  a18=(a11*a17);
+  a22=(a10-a18);
+  a12=(a12*a06);
+  a22=(a22+a12);
+  a06=casadi_sq(a22);
+  a09=(a09-a06);
+  a06=(a08*a09);
+  a23=(a08*a19);
+  a24=(a19*a23);
+  a06=(a06-a24);
+  a21=(a21/a06);
+  a24=(a19*a22);
+  a24=(a24/a06);
+  a25=(a24/a03);
+  a25=(a21-a25);
+  a05=(a05/a25);
+  a26=arg[0][3];
+  a27=(a26/a03);
+  a28=arg[1][12];
+  a28=(a02+a28);
+  a29=(a27*a28);
+  a09=(a09/a06);
+  a30=(a09/a03);
+  a31=(a30-a24);
+  a29=(a29/a31);
+  a32=(a05+a29);
+  a32=(a03*a32);
+  a04=(a04/a25);
+  a32=(a32+a04);
+  a18=(a18-a10);
+  a18=(a18-a12);
+  a12=(a22*a18);
+  a10=(a12+a07);
+  a10=(a10/a06);
+  a33=(a24/a06);
+  a34=(a22+a22);
+  a35=(a34*a19);
+  a36=(a08*a35);
+  a37=(a23*a18);
+  a38=(a08*a18);
+  a39=(a19*a38);
+  a37=(a37+a39);
+  a36=(a36+a37);
+  a37=(a33*a36);
+  a10=(a10+a37);
+  a37=(a32*a10);
+  a05=(a05/a25);
+  a39=(a21/a06);
+  a40=(a39*a36);
+  a41=(a19+a19);
+  a18=(a41*a18);
+  a18=(a18/a06);
+  a40=(a40-a18);
+  a18=(a10/a03);
+  a18=(a40-a18);
+  a42=(a05*a18);
+  a29=(a29/a31);
+  a43=(a09/a06);
+  a44=(a43*a36);
+  a35=(a35/a06);
+  a44=(a44-a35);
+  a35=(a44/a03);
+  a35=(a35-a10);
+  a10=(a29*a35);
+  a42=(a42+a10);
+  a42=(a03*a42);
+  a04=(a04/a25);
+  a18=(a04*a18);
+  a42=(a42+a18);
+  a18=(a24*a42);
+  a37=(a37-a18);
+  a44=(a27*a44);
+  a44=(a28*a44);
+  a44=(a44/a31);
+  a09=(a27*a09);
+  a09=(a09*a28);
+  a09=(a09/a31);
+  a09=(a09/a31);
+  a18=(a09*a35);
+  a44=(a44-a18);
+  a37=(a37+a44);
+  if (res[0]!=0) res[0][17]=a37;
+  a40=(a32*a40);
+  a37=(a21*a42);
+  a40=(a40-a37);
+  a07=(a07+a12);
+  a07=(a07/a06);
+  a12=(a22*a19);
+  a12=(a12/a06);
+  a37=(a12/a06);
+  a44=(a37*a36);
+  a07=(a07+a44);
+  a07=(a27*a07);
+  a07=(a28*a07);
+  a07=(a07/a31);
+  a44=(a27*a12);
+  a44=(a44*a28);
+  a44=(a44/a31);
+  a44=(a44/a31);
+  a18=(a44*a35);
+  a07=(a07-a18);
+  a40=(a40+a07);
+  a40=(-a40);
+  if (res[0]!=0) res[0][18]=a40;
+  a40=(a23/a06);
+  a07=(a08*a22);
+  a07=(a07/a06);
+  a18=(a07/a06);
+  a10=(a18*a36);
+  a10=(a40+a10);
+  a10=(a32*a10);
+  a42=(a07*a42);
+  a10=(a10-a42);
+  a38=(a38/a06);
+  a42=(a40/a06);
+  a36=(a42*a36);
+  a38=(a38+a36);
+  a38=(a38/a03);
+  a38=(a26*a38);
+  a38=(a28*a38);
+  a38=(a38/a31);
+  a40=(a40/a03);
+  a36=(a40*a26);
+  a36=(a36*a28);
+  a36=(a36/a31);
+  a36=(a36/a31);
+  a35=(a36*a35);
+  a38=(a38-a35);
+  a10=(a10+a38);
+  a10=(-a10);
+  if (res[0]!=0) res[0][19]=a10;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a10=(a28/a03);
+  a10=(a10/a31);
+  a10=(a03*a10);
+  a38=(a24*a10);
+  a38=(a38+a00);
+  a30=(a28*a30);
+  a30=(a30/a31);
+  a38=(a38+a30);
+  if (res[0]!=0) res[0][24]=a38;
+  a38=(a21*a10);
+  a12=(a12/a03);
+  a12=(a28*a12);
+  a12=(a12/a31);
+  a38=(a38+a12);
+  a38=(-a38);
+  if (res[0]!=0) res[0][25]=a38;
+  a10=(a07*a10);
+  a40=(a28*a40);
+  a40=(a40/a31);
+  a10=(a10+a40);
+  a10=(-a10);
+  if (res[0]!=0) res[0][26]=a10;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a25=(CLIMB_R(1.)/a25);
+  a25=(a25+a25);
+  a10=(a24*a25);
+  if (res[0]!=0) res[0][31]=a10;
+  a10=(a21*a25);
+  a10=(a02-a10);
+  if (res[0]!=0) res[0][32]=a10;
+  a25=(a07*a25);
+  a25=(-a25);
+  if (res[0]!=0) res[0][33]=a25;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a15=CLIMB_F(cos)(a15);
+  a14=(a14*a15);
+  a17=(a17*a14);
+  a17=(a11*a17);
+  a22=(a22*a17);
+  a20=(a20*a14);
+  a11=(a11*a20);
+  a20=(a19*a11);
+  a22=(a22-a20);
+  a22=(a22/a06);
+  a34=(a34*a11);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a34=(a34-a13);
+  a16=(a08*a34);
+  a23=(a23*a17);
+  a14=(a08*a17);
+  a19=(a19*a14);
+  a23=(a23+a19);
+  a16=(a16-a23);
+  a33=(a33*a16);
+  a33=(a22-a33);
+  a23=(a32*a33);
+  a41=(a41*a17);
+  a13=(a13+a41);
+  a13=(a13/a06);
+  a39=(a39*a16);
+  a13=(a13+a39);
+  a39=(a33/a03);
+  a39=(a13+a39);
+  a05=(a05*a39);
+  a34=(a34/a06);
+  a43=(a43*a16);
+  a34=(a34-a43);
+  a43=(a34/a03);
+  a43=(a43-a33);
+  a29=(a29*a43);
+  a05=(a05-a29);
+  a05=(a03*a05);
+  a04=(a04*a39);
+  a05=(a05+a04);
+  a24=(a24*a05);
+  a23=(a23+a24);
+  a34=(a27*a34);
+  a34=(a28*a34);
+  a34=(a34/a31);
+  a09=(a09*a43);
+  a34=(a34-a09);
+  a23=(a23+a34);
+  if (res[0]!=0) res[0][45]=a23;
+  a21=(a21*a05);
+  a13=(a32*a13);
+  a21=(a21-a13);
+  a37=(a37*a16);
+  a22=(a22-a37);
+  a27=(a27*a22);
+  a27=(a28*a27);
+  a27=(a27/a31);
+  a44=(a44*a43);
+  a27=(a27-a44);
+  a21=(a21+a27);
+  a21=(-a21);
+  if (res[0]!=0) res[0][46]=a21;
+  a07=(a07*a05);
+  a08=(a08*a11);
+  a08=(a08/a06);
+  a18=(a18*a16);
+  a08=(a08+a18);
+  a32=(a32*a08);
+  a07=(a07-a32);
+  a14=(a14/a06);
+  a42=(a42*a16);
+  a14=(a14-a42);
+  a14=(a14/a03);
+  a26=(a26*a14);
+  a28=(a28*a26);
+  a28=(a28/a31);
+  a36=(a36*a43);
+  a28=(a28-a36);
+  a07=(a07+a28);
+  a07=(-a07);
+  if (res[0]!=0) res[0][47]=a07;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f87(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_r_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f88(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][3];
+  a02=arg[1][0];
+  a03=(a01*a02);
+  a04=CLIMB_F(cos)(a00);
+  a05=(a03*a04);
+  a06=arg[1][4];
+  a07=arg[1][1];
+  a08=(a06*a07);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a09=(a09*a11);
+  a11=CLIMB_F(cos)(a09);
+  a12=(a04*a11);
+  a00=CLIMB_F(sin)(a00);
+  a09=CLIMB_F(sin)(a09);
+  a13=(a00*a09);
+  a12=(a12-a13);
+  a12=(a08*a12);
+  a05=(a05-a12);
+  a12=arg[1][2];
+  a13=(a12*a07);
+  a14=(a13*a04);
+  a05=(a05+a14);
+  a03=(a03*a00);
+  a14=(a00*a11);
+  a04=(a04*a09);
+  a14=(a14+a04);
+  a08=(a08*a14);
+  a03=(a03-a08);
+  a13=(a13*a00);
+  a03=(a03+a13);
+  a13=(a05*a03);
+  a00=(a02+a07);
+  a08=arg[1][5];
+  a14=arg[1][6];
+  a08=(a08+a14);
+  a01=casadi_sq(a01);
+  a01=(a01*a02);
+  a08=(a08+a01);
+  a01=casadi_sq(a06);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=casadi_sq(a12);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=-CLIMB_R(2.);
+  a01=(a01*a06);
+  a01=(a01*a12);
+  a01=(a01*a07);
+  a01=(a01*a11);
+  a08=(a08+a01);
+  a08=(a00*a08);
+  a01=casadi_sq(a03);
+  a01=(a08-a01);
+  a11=(a00*a01);
+  a07=(a00*a05);
+  a12=(a05*a07);
+  a11=(a11-a12);
+  a13=(a13/a11);
+  a12=arg[1][11];
+  a06=arg[0][4];
+  a02=(a06/a12);
+  a14=casadi_sq(a05);
+  a08=(a08-a14);
+  a08=(a08/a11);
+  a14=(a13/a12);
+  a14=(a08-a14);
+  a02=(a02/a14);
+  a04=arg[0][3];
+  a09=(a04/a12);
+  a15=CLIMB_R(1.);
+  a16=arg[1][12];
+  a15=(a15+a16);
+  a16=(a09*a15);
+  a01=(a01/a11);
+  a17=(a01/a12);
+  a17=(a17-a13);
+  a16=(a16/a17);
+  a02=(a02+a16);
+  a02=(a12*a02);
+  a14=(a06/a14);
+  a02=(a02+a14);
+  a13=(a13*a02);
+  a13=(a13-a04);
+  a01=(a09*a01);
+  a01=(a01*a15);
+  a01=(a01/a17);
+  a13=(a13+a01);
+  if (res[0]!=0) res[0][3]=a13;
+  a08=(a08*a02);
+  a06=(a06-a08);
+  a05=(a03*a05);
+  a05=(a05/a11);
+  a09=(a09*a05);
+  a09=(a09*a15);
+  a09=(a09/a17);
+  a06=(a06-a09);
+  if (res[0]!=0) res[0][4]=a06;
+  a06=arg[0][5];
+  a00=(a00*a03);
+  a00=(a00/a11);
+  a00=(a00*a02);
+  a06=(a06+a00);
+  a07=(a07/a11);
+  a07=(a07/a12);
+  a07=(a07*a04);
+  a07=(a07*a15);
+  a07=(a07/a17);
+  a06=(a06+a07);
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=CLIMB_R(3.1415926535897931e+00);
+  a06=(a06+a10);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f89(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[1][11];
+  a04=arg[0][4];
+  a05=(a04/a03);
+  a06=arg[1][0];
+  a07=arg[1][1];
+  a08=(a06+a07);
+  a09=arg[1][5];
+  a10=arg[1][6];
+  a09=(a09+a10);
+  a10=arg[1][3];
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1][4];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1][2];
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-CLIMB_R(2.);
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1][10];
+  a15=arg[0][6];
+  a16=CLIMB_F(sin)(a15);
+  a16=(a14*a16);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a13*a17);
+  a09=(a09+a18);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0][2];
+  a18=CLIMB_F(cos)(a06);
+  a19=(a10*a18);
+  a11=(a11*a07);
+  a20=(a18*a17);
+  a06=CLIMB_F(sin)(a06);
+  a16=CLIMB_F(sin)(a16);
+  a21=(a06*a16);
+  a20=(a20-a21);
+  a21=(a11*a20);
+  a19=(a19-a21);
+  a12=(a12*a07);
+  a07=(a12*a18);
+  a19=(a19+a07);
+  a07=casadi_sq(a19);
+  a21=(a09-a07);
+  a10=(a10*a06);
+  a17=(a06*a17);
+  a18=(a18*a16);
+  a17=(a17+a18);
+  a18=(a11*a17);
+  a22=(a10-a18);
+  a12=(a12*a06);
+  a22=(a22+a12);
+  a06=casadi_sq(a22);
+  a09=(a09-a06);
+  a06=(a08*a09);
+  a23=(a08*a19);
+  a24=(a19*a23);
+  a06=(a06-a24);
+  a21=(a21/a06);
+  a24=(a19*a22);
+  a24=(a24/a06);
+  a25=(a24/a03);
+  a25=(a21-a25);
+  a05=(a05/a25);
+  a26=arg[0][3];
+  a27=(a26/a03);
+  a28=arg[1][12];
+  a28=(a02+a28);
+  a29=(a27*a28);
+  a09=(a09/a06);
+  a30=(a09/a03);
+  a31=(a30-a24);
+  a29=(a29/a31);
+  a32=(a05+a29);
+  a32=(a03*a32);
+  a04=(a04/a25);
+  a32=(a32+a04);
+  a18=(a18-a10);
+  a18=(a18-a12);
+  a12=(a22*a18);
+  a10=(a12+a07);
+  a10=(a10/a06);
+  a33=(a24/a06);
+  a34=(a22+a22);
+  a35=(a34*a19);
+  a36=(a08*a35);
+  a37=(a23*a18);
+  a38=(a08*a18);
+  a39=(a19*a38);
+  a37=(a37+a39);
+  a36=(a36+a37);
+  a37=(a33*a36);
+  a10=(a10+a37);
+  a37=(a32*a10);
+  a05=(a05/a25);
+  a39=(a21/a06);
+  a40=(a39*a36);
+  a41=(a19+a19);
+  a18=(a41*a18);
+  a18=(a18/a06);
+  a40=(a40-a18);
+  a18=(a10/a03);
+  a18=(a40-a18);
+  a42=(a05*a18);
+  a29=(a29/a31);
+  a43=(a09/a06);
+  a44=(a43*a36);
+  a35=(a35/a06);
+  a44=(a44-a35);
+  a35=(a44/a03);
+  a35=(a35-a10);
+  a10=(a29*a35);
+  a42=(a42+a10);
+  a42=(a03*a42);
+  a04=(a04/a25);
+  a18=(a04*a18);
+  a42=(a42+a18);
+  a18=(a24*a42);
+  a37=(a37-a18);
+  a44=(a27*a44);
+  a44=(a28*a44);
+  a44=(a44/a31);
+  a09=(a27*a09);
+  a09=(a09*a28);
+  a09=(a09/a31);
+  a09=(a09/a31);
+  a18=(a09*a35);
+  a44=(a44-a18);
+  a37=(a37+a44);
+  if (res[0]!=0) res[0][17]=a37;
+  a40=(a32*a40);
+  a37=(a21*a42);
+  a40=(a40-a37);
+  a07=(a07+a12);
+  a07=(a07/a06);
+  a12=(a22*a19);
+  a12=(a12/a06);
+  a37=(a12/a06);
+  a44=(a37*a36);
+  a07=(a07+a44);
+  a07=(a27*a07);
+  a07=(a28*a07);
+  a07=(a07/a31);
+  a44=(a27*a12);
+  a44=(a44*a28);
+  a44=(a44/a31);
+  a44=(a44/a31);
+  a18=(a44*a35);
+  a07=(a07-a18);
+  a40=(a40+a07);
+  a40=(-a40);
+  if (res[0]!=0) res[0][18]=a40;
+  a40=(a23/a06);
+  a07=(a08*a22);
+  a07=(a07/a06);
+  a18=(a07/a06);
+  a10=(a18*a36);
+  a10=(a40+a10);
+  a10=(a32*a10);
+  a42=(a07*a42);
+  a10=(a10-a42);
+  a38=(a38/a06);
+  a42=(a40/a06);
+  a36=(a42*a36);
+  a38=(a38+a36);
+  a38=(a38/a03);
+  a38=(a26*a38);
+  a38=(a28*a38);
+  a38=(a38/a31);
+  a40=(a40/a03);
+  a36=(a40*a26);
+  a36=(a36*a28);
+  a36=(a36/a31);
+  a36=(a36/a31);
+  a35=(a36*a35);
+  a38=(a38-a35);
+  a10=(a10+a38);
+  a10=(-a10);
+  if (res[0]!=0) res[0][19]=a10;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a10=(a28/a03);
+  a10=(a10/a31);
+  a10=(a03*a10);
+  a38=(a24*a10);
+  a38=(a38+a00);
+  a30=(a28*a30);
+  a30=(a30/a31);
+  a38=(a38+a30);
+  if (res[0]!=0) res[0][24]=a38;
+  a38=(a21*a10);
+  a12=(a12/a03);
+  a12=(a28*a12);
+  a12=(a12/a31);
+  a38=(a38+a12);
+  a38=(-a38);
+  if (res[0]!=0) res[0][25]=a38;
+  a10=(a07*a10);
+  a40=(a28*a40);
+  a40=(a40/a31);
+  a10=(a10+a40);
+  a10=(-a10);
+  if (res[0]!=0) res[0][26]=a10;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a25=(CLIMB_R(1.)/a25);
+  a25=(a25+a25);
+  a10=(a24*a25);
+  if (res[0]!=0) res[0][31]=a10;
+  a10=(a21*a25);
+  a10=(a02-a10);
+  if (res[0]!=0) res[0][32]=a10;
+  a25=(a07*a25);
+  a25=(-a25);
+  if (res[0]!=0) res[0][33]=a25;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a15=CLIMB_F(cos)(a15);
+  a14=(a14*a15);
+  a17=(a17*a14);
+  a17=(a11*a17);
+  a22=(a22*a17);
+  a20=(a20*a14);
+  a11=(a11*a20);
+  a20=(a19*a11);
+  a22=(a22-a20);
+  a22=(a22/a06);
+  a34=(a34*a11);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a34=(a34-a13);
+  a16=(a08*a34);
+  a23=(a23*a17);
+  a14=(a08*a17);
+  a19=(a19*a14);
+  a23=(a23+a19);
+  a16=(a16-a23);
+  a33=(a33*a16);
+  a33=(a22-a33);
+  a23=(a32*a33);
+  a41=(a41*a17);
+  a13=(a13+a41);
+  a13=(a13/a06);
+  a39=(a39*a16);
+  a13=(a13+a39);
+  a39=(a33/a03);
+  a39=(a13+a39);
+  a05=(a05*a39);
+  a34=(a34/a06);
+  a43=(a43*a16);
+  a34=(a34-a43);
+  a43=(a34/a03);
+  a43=(a43-a33);
+  a29=(a29*a43);
+  a05=(a05-a29);
+  a05=(a03*a05);
+  a04=(a04*a39);
+  a05=(a05+a04);
+  a24=(a24*a05);
+  a23=(a23+a24);
+  a34=(a27*a34);
+  a34=(a28*a34);
+  a34=(a34/a31);
+  a09=(a09*a43);
+  a34=(a34-a09);
+  a23=(a23+a34);
+  if (res[0]!=0) res[0][45]=a23;
+  a21=(a21*a05);
+  a13=(a32*a13);
+  a21=(a21-a13);
+  a37=(a37*a16);
+  a22=(a22-a37);
+  a27=(a27*a22);
+  a27=(a28*a27);
+  a27=(a27/a31);
+  a44=(a44*a43);
+  a27=(a27-a44);
+  a21=(a21+a27);
+  a21=(-a21);
+  if (res[0]!=0) res[0][46]=a21;
+  a07=(a07*a05);
+  a08=(a08*a11);
+  a08=(a08/a06);
+  a18=(a18*a16);
+  a08=(a08+a18);
+  a32=(a32*a08);
+  a07=(a07-a32);
+  a14=(a14/a06);
+  a42=(a42*a16);
+  a14=(a14-a42);
+  a14=(a14/a03);
+  a26=(a26*a14);
+  a28=(a28*a26);
+  a28=(a28/a31);
+  a36=(a36*a43);
+  a28=(a28-a36);
+  a07=(a07+a28);
+  a07=(-a07);
+  if (res[0]!=0) res[0][47]=a07;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f90(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_reverse_r_pos_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f91(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_r_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_r_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_reverse_r_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_r_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_r_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_r_pos:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0][3];
+  a02=arg[1][11];
+  a03=(a01/a02);
+  a04=arg[1][0];
+  a05=arg[1][1];
+  a06=(a04+a05);
+  a07=arg[1][5];
+  a08=arg[1][6];
+  a07=(a07+a08);
+  a08=arg[1][3];
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a07=(a07+a09);
+  a09=arg[1][4];
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a07=(a07+a10);
+  a10=arg[1][2];
+  a11=casadi_sq(a10);
+  a11=(a11*a05);
+  a07=(a07+a11);
+  a11=-CLIMB_R(2.);
+  a11=(a11*a09);
+  a11=(a11*a10);
+  a11=(a11*a05);
+  a12=arg[1][10];
+  a13=arg[0][6];
+  a14=CLIMB_F(sin)(a13);
+  a12=(a12*a14);
+  a14=CLIMB_F(cos)(a12);
+  a11=(a11*a14);
+  a07=(a07+a11);
+  a07=(a06*a07);
+  a08=(a08*a04);
+  a04=CLIMB_F(sin)(a00);
+  a11=(a08*a04);
+  a09=(a09*a05);
+  a15=(a04*a14);
+  a00=CLIMB_F(cos)(a00);
+  a12=CLIMB_F(sin)(a12);
+  a16=(a00*a12);
+  a15=(a15+a16);
+  a15=(a09*a15);
+  a11=(a11-a15);
+  a10=(a10*a05);
+  a05=(a10*a04);
+  a11=(a11+a05);
+  a05=casadi_sq(a11);
+  a05=(a07-a05);
+  a15=(a06*a05);
+  a08=(a08*a00);
+  a14=(a00*a14);
+  a04=(a04*a12);
+  a14=(a14-a04);
+  a09=(a09*a14);
+  a08=(a08-a09);
+  a10=(a10*a00);
+  a08=(a08+a10);
+  a10=(a06*a08);
+  a00=(a08*a10);
+  a15=(a15-a00);
+  a05=(a05/a15);
+  a00=(a03*a05);
+  a09=CLIMB_R(1.);
+  a14=arg[1][12];
+  a09=(a09+a14);
+  a00=(a00*a09);
+  a14=(a08*a11);
+  a14=(a14/a15);
+  a05=(a05/a02);
+  a05=(a14+a05);
+  a00=(a00/a05);
+  a04=(a03*a09);
+  a04=(a04/a05);
+  a12=arg[0][4];
+  a16=(a12/a02);
+  a17=casadi_sq(a08);
+  a07=(a07-a17);
+  a07=(a07/a15);
+  a17=(a14/a02);
+  a17=(a07+a17);
+  a16=(a16/a17);
+  a04=(a04-a16);
+  a04=(a02*a04);
+  a17=(a12/a17);
+  a04=(a04-a17);
+  a14=(a14*a04);
+  a14=(a01+a14);
+  a00=(a00-a14);
+  if (res[0]!=0) res[0][3]=a00;
+  a07=(a07*a04);
+  a12=(a12+a07);
+  a08=(a11*a08);
+  a08=(a08/a15);
+  a03=(a03*a08);
+  a03=(a03*a09);
+  a03=(a03/a05);
+  a12=(a12-a03);
+  if (res[0]!=0) res[0][4]=a12;
+  a06=(a06*a11);
+  a06=(a06/a15);
+  a06=(a06*a04);
+  a04=arg[0][5];
+  a06=(a06-a04);
+  a10=(a10/a15);
+  a10=(a10/a02);
+  a10=(a10*a01);
+  a10=(a10*a09);
+  a10=(a10/a05);
+  a06=(a06-a10);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=CLIMB_R(3.1415926535897931e+00);
+  a06=(a06+a13);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f92(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_r_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_r_pos_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[1][12];
+  a03=(a02+a03);
+  a04=arg[0][3];
+  a05=arg[1][11];
+  a06=(a04/a05);
+  a07=arg[1][0];
+  a08=arg[1][1];
+  a09=(a07+a08);
+  a10=arg[1][5];
+  a11=arg[1][6];
+  a10=(a10+a11);
+  a11=arg[1][3];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a10=(a10+a12);
+  a12=arg[1][4];
+  a13=casadi_sq(a12);
+  a13=(a13*a08);
+  a10=(a10+a13);
+  a13=arg[1][2];
+  a14=casadi_sq(a13);
+  a14=(a14*a08);
+  a10=(a10+a14);
+  a14=-CLIMB_R(2.);
+  a14=(a14*a12);
+  a14=(a14*a13);
+  a14=(a14*a08);
+  a15=arg[1][10];
+  a16=arg[0][6];
+  a17=CLIMB_F(sin)(a16);
+  a17=(a15*a17);
+  a18=CLIMB_F(cos)(a17);
+  a19=(a14*a18);
+  a10=(a10+a19);
+  a10=(a09*a10);
+  a11=(a11*a07);
+  a07=arg[0][2];
+  a19=CLIMB_F(sin)(a07);
+  a20=(a11*a19);
+  a12=(a12*a08);
+  a21=(a19*a18);
+  a07=CLIMB_F(cos)(a07);
+  a17=CLIMB_F(sin)(a17);
+  a22=(a07*a17);
+  a21=(a21+a22);
+  a22=(a12*a21);
+  a23=(a20-a22);
+  a13=(a13*a08);
+  a08=(a13*a19);
+  a23=(a23+a08);
+  a24=casadi_sq(a23);
+  a24=(a10-a24);
+  a25=(a09*a24);
+  a11=(a11*a07);
+  a18=(a07*a18);
+  a19=(a19*a17);
+  a18=(a18-a19);
+  a19=(a12*a18);
+  a11=(a11-a19);
+  a13=(a13*a07);
+  a11=(a11+a13);
+  a13=(a09*a11);
+  a07=(a11*a13);
+  a25=(a25-a07);
+  a24=(a24/a25);
+  a07=(a24/a25);
+  a19=(a23+a23);
+  a26=(a19*a11);
+  a27=(a09*a26);
+  a22=(a22-a20);
+  a22=(a22-a08);
+  a08=(a13*a22);
+  a20=(a09*a22);
+  a28=(a11*a20);
+  a08=(a08+a28);
+  a27=(a27+a08);
+  a08=(a07*a27);
+  a26=(a26/a25);
+  a08=(a08-a26);
+  a26=(a06*a08);
+  a26=(a03*a26);
+  a28=(a11*a23);
+  a28=(a28/a25);
+  a29=(a24/a05);
+  a30=(a28+a29);
+  a26=(a26/a30);
+  a24=(a06*a24);
+  a24=(a24*a03);
+  a24=(a24/a30);
+  a24=(a24/a30);
+  a31=(a23*a22);
+  a32=casadi_sq(a11);
+  a33=(a31+a32);
+  a33=(a33/a25);
+  a34=(a28/a25);
+  a35=(a34*a27);
+  a33=(a33+a35);
+  a08=(a08/a05);
+  a08=(a33+a08);
+  a35=(a24*a08);
+  a26=(a26-a35);
+  a35=(a06*a03);
+  a35=(a35/a30);
+  a36=arg[0][4];
+  a37=(a36/a05);
+  a10=(a10-a32);
+  a10=(a10/a25);
+  a38=(a28/a05);
+  a38=(a10+a38);
+  a37=(a37/a38);
+  a39=(a35-a37);
+  a39=(a05*a39);
+  a36=(a36/a38);
+  a39=(a39-a36);
+  a40=(a39*a33);
+  a37=(a37/a38);
+  a41=(a10/a25);
+  a42=(a41*a27);
+  a43=(a11+a11);
+  a22=(a43*a22);
+  a22=(a22/a25);
+  a42=(a42-a22);
+  a33=(a33/a05);
+  a33=(a42+a33);
+  a22=(a37*a33);
+  a35=(a35/a30);
+  a44=(a35*a08);
+  a22=(a22-a44);
+  a22=(a05*a22);
+  a36=(a36/a38);
+  a33=(a36*a33);
+  a22=(a22+a33);
+  a33=(a28*a22);
+  a40=(a40+a33);
+  a26=(a26-a40);
+  if (res[0]!=0) res[0][17]=a26;
+  a42=(a39*a42);
+  a26=(a10*a22);
+  a42=(a42+a26);
+  a32=(a32+a31);
+  a32=(a32/a25);
+  a31=(a23*a11);
+  a31=(a31/a25);
+  a26=(a31/a25);
+  a40=(a26*a27);
+  a32=(a32+a40);
+  a32=(a06*a32);
+  a32=(a03*a32);
+  a32=(a32/a30);
+  a40=(a06*a31);
+  a40=(a40*a03);
+  a40=(a40/a30);
+  a40=(a40/a30);
+  a33=(a40*a08);
+  a32=(a32-a33);
+  a42=(a42-a32);
+  if (res[0]!=0) res[0][18]=a42;
+  a42=(a13/a25);
+  a32=(a09*a23);
+  a32=(a32/a25);
+  a33=(a32/a25);
+  a44=(a33*a27);
+  a44=(a42+a44);
+  a44=(a39*a44);
+  a22=(a32*a22);
+  a44=(a44+a22);
+  a20=(a20/a25);
+  a22=(a42/a25);
+  a27=(a22*a27);
+  a20=(a20+a27);
+  a20=(a20/a05);
+  a20=(a04*a20);
+  a20=(a03*a20);
+  a20=(a20/a30);
+  a42=(a42/a05);
+  a27=(a42*a04);
+  a27=(a27*a03);
+  a27=(a27/a30);
+  a27=(a27/a30);
+  a08=(a27*a08);
+  a20=(a20-a08);
+  a44=(a44-a20);
+  if (res[0]!=0) res[0][19]=a44;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a29=(a03*a29);
+  a29=(a29/a30);
+  a44=(a03/a05);
+  a44=(a44/a30);
+  a44=(a05*a44);
+  a20=(a28*a44);
+  a20=(a02+a20);
+  a29=(a29-a20);
+  if (res[0]!=0) res[0][24]=a29;
+  a29=(a10*a44);
+  a31=(a31/a05);
+  a31=(a03*a31);
+  a31=(a31/a30);
+  a29=(a29-a31);
+  if (res[0]!=0) res[0][25]=a29;
+  a44=(a32*a44);
+  a42=(a03*a42);
+  a42=(a42/a30);
+  a44=(a44-a42);
+  if (res[0]!=0) res[0][26]=a44;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a38=(CLIMB_R(1.)/a38);
+  a38=(a38+a38);
+  a44=(a28*a38);
+  if (res[0]!=0) res[0][31]=a44;
+  a44=(a10*a38);
+  a44=(a02-a44);
+  if (res[0]!=0) res[0][32]=a44;
+  a38=(a32*a38);
+  a38=(-a38);
+  if (res[0]!=0) res[0][33]=a38;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a16=CLIMB_F(cos)(a16);
+  a15=(a15*a16);
+  a18=(a18*a15);
+  a18=(a12*a18);
+  a19=(a19*a18);
+  a17=(a17*a15);
+  a14=(a14*a17);
+  a14=(a09*a14);
+  a19=(a19-a14);
+  a17=(a19/a25);
+  a19=(a09*a19);
+  a21=(a21*a15);
+  a12=(a12*a21);
+  a13=(a13*a12);
+  a21=(a09*a12);
+  a15=(a11*a21);
+  a13=(a13+a15);
+  a19=(a19-a13);
+  a07=(a07*a19);
+  a17=(a17-a07);
+  a07=(a06*a17);
+  a07=(a03*a07);
+  a07=(a07/a30);
+  a23=(a23*a12);
+  a11=(a11*a18);
+  a23=(a23-a11);
+  a23=(a23/a25);
+  a34=(a34*a19);
+  a34=(a23-a34);
+  a17=(a17/a05);
+  a17=(a34+a17);
+  a24=(a24*a17);
+  a07=(a07-a24);
+  a24=(a39*a34);
+  a34=(a34/a05);
+  a43=(a43*a12);
+  a14=(a14+a43);
+  a14=(a14/a25);
+  a41=(a41*a19);
+  a14=(a14+a41);
+  a34=(a34-a14);
+  a37=(a37*a34);
+  a35=(a35*a17);
+  a37=(a37-a35);
+  a37=(a05*a37);
+  a36=(a36*a34);
+  a37=(a37+a36);
+  a28=(a28*a37);
+  a24=(a24+a28);
+  a07=(a07-a24);
+  if (res[0]!=0) res[0][45]=a07;
+  a10=(a10*a37);
+  a14=(a39*a14);
+  a10=(a10-a14);
+  a26=(a26*a19);
+  a23=(a23-a26);
+  a06=(a06*a23);
+  a06=(a03*a06);
+  a06=(a06/a30);
+  a40=(a40*a17);
+  a06=(a06-a40);
+  a10=(a10-a06);
+  if (res[0]!=0) res[0][46]=a10;
+  a32=(a32*a37);
+  a09=(a09*a18);
+  a09=(a09/a25);
+  a33=(a33*a19);
+  a09=(a09+a33);
+  a39=(a39*a09);
+  a32=(a32-a39);
+  a21=(a21/a25);
+  a22=(a22*a19);
+  a21=(a21-a22);
+  a21=(a21/a05);
+  a04=(a04*a21);
+  a03=(a03*a04);
+  a03=(a03/a30);
+  a27=(a27*a17);
+  a03=(a03-a27);
+  a32=(a32-a03);
+  if (res[0]!=0) res[0][47]=a32;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f93(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_r_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f94(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0][3];
+  a02=arg[1][11];
+  a03=(a01/a02);
+  a04=arg[1][0];
+  a05=arg[1][1];
+  a06=(a04+a05);
+  a07=arg[1][5];
+  a08=arg[1][6];
+  a07=(a07+a08);
+  a08=arg[1][3];
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a07=(a07+a09);
+  a09=arg[1][4];
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a07=(a07+a10);
+  a10=arg[1][2];
+  a11=casadi_sq(a10);
+  a11=(a11*a05);
+  a07=(a07+a11);
+  a11=-CLIMB_R(2.);
+  a11=(a11*a09);
+  a11=(a11*a10);
+  a11=(a11*a05);
+  a12=arg[1][10];
+  a13=arg[0][6];
+  a14=CLIMB_F(sin)(a13);
+  a12=(a12*a14);
+  a14=CLIMB_F(cos)(a12);
+  a11=(a11*a14);
+  a07=(a07+a11);
+  a07=(a06*a07);
+  a08=(a08*a04);
+  a04=CLIMB_F(sin)(a00);
+  a11=(a08*a04);
+  a09=(a09*a05);
+  a15=(a04*a14);
+  a00=CLIMB_F(cos)(a00);
+  a12=CLIMB_F(sin)(a12);
+  a16=(a00*a12);
+  a15=(a15+a16);
+  a15=(a09*a15);
+  a11=(a11-a15);
+  a10=(a10*a05);
+  a05=(a10*a04);
+  a11=(a11+a05);
+  a05=casadi_sq(a11);
+  a05=(a07-a05);
+  a15=(a06*a05);
+  a08=(a08*a00);
+  a14=(a00*a14);
+  a04=(a04*a12);
+  a14=(a14-a04);
+  a09=(a09*a14);
+  a08=(a08-a09);
+  a10=(a10*a00);
+  a08=(a08+a10);
+  a10=(a06*a08);
+  a00=(a08*a10);
+  a15=(a15-a00);
+  a05=(a05/a15);
+  a00=(a03*a05);
+  a09=CLIMB_R(1.);
+  a14=arg[1][12];
+  a09=(a09+a14);
+  a00=(a00*a09);
+  a14=(a08*a11);
+  a14=(a14/a15);
+  a05=(a05/a02);
+  a05=(a14+a05);
+  a00=(a00/a05);
+  a04=(a03*a09);
+  a04=(a04/a05);
+  a12=arg[0][4];
+  a16=(a12/a02);
+  a17=casadi_sq(a08);
+  a07=(a07-a17);
+  a07=(a07/a15);
+  a17=(a14/a02);
+  a17=(a07+a17);
+  a16=(a16/a17);
+  a04=(a04-a16);
+  a04=(a02*a04);
+  a17=(a12/a17);
+  a04=(a04-a17);
+  a14=(a14*a04);
+  a14=(a01+a14);
+  a00=(a00-a14);
+  if (res[0]!=0) res[0][3]=a00;
+  a07=(a07*a04);
+  a12=(a12+a07);
+  a08=(a11*a08);
+  a08=(a08/a15);
+  a03=(a03*a08);
+  a03=(a03*a09);
+  a03=(a03/a05);
+  a12=(a12-a03);
+  if (res[0]!=0) res[0][4]=a12;
+  a06=(a06*a11);
+  a06=(a06/a15);
+  a06=(a06*a04);
+  a04=arg[0][5];
+  a06=(a06-a04);
+  a10=(a10/a15);
+  a10=(a10/a02);
+  a10=(a10*a01);
+  a10=(a10*a09);
+  a10=(a10/a05);
+  a06=(a06-a10);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=CLIMB_R(3.1415926535897931e+00);
+  a06=(a06+a13);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f95(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[1][12];
+  a03=(a02+a03);
+  a04=arg[0][3];
+  a05=arg[1][11];
+  a06=(a04/a05);
+  a07=arg[1][0];
+  a08=arg[1][1];
+  a09=(a07+a08);
+  a10=arg[1][5];
+  a11=arg[1][6];
+  a10=(a10+a11);
+  a11=arg[1][3];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a10=(a10+a12);
+  a12=arg[1][4];
+  a13=casadi_sq(a12);
+  a13=(a13*a08);
+  a10=(a10+a13);
+  a13=arg[1][2];
+  a14=casadi_sq(a13);
+  a14=(a14*a08);
+  a10=(a10+a14);
+  a14=-CLIMB_R(2.);
+  a14=(a14*a12);
+  a14=(a14*a13);
+  a14=(a14*a08);
+  a15=arg[1][10];
+  a16=arg[0][6];
+  a17=CLIMB_F(sin)(a16);
+  a17=(a15*a17);
+  a18=CLIMB_F(cos)(a17);
+  a19=(a14*a18);
+  a10=(a10+a19);
+  a10=(a09*a10);
+  a11=(a11*a07);
+  a07=arg[0][2];
+  a19=CLIMB_F(sin)(a07);
+  a20=(a11*a19);
+  a12=(a12*a08);
+  a21=(a19*a18);
+  a07=CLIMB_F(cos)(a07);
+  a17=CLIMB_F(sin)(a17);
+  a22=(a07*a17);
+  a21=(a21+a22);
+  a22=(a12*a21);
+  a23=(a20-a22);
+  a13=(a13*a08);
+  a08=(a13*a19);
+  a23=(a23+a08);
+  a24=casadi_sq(a23);
+  a24=(a10-a24);
+  a25=(a09*a24);
+  a11=(a11*a07);
+  a18=(a07*a18);
+  a19=(a19*a17);
+  a18=(a18-a19);
+  a19=(a12*a18);
+  a11=(a11-a19);
+  a13=(a13*a07);
+  a11=(a11+a13);
+  a13=(a09*a11);
+  a07=(a11*a13);
+  a25=(a25-a07);
+  a24=(a24/a25);
+  a07=(a24/a25);
+  a19=(a23+a23);
+  a26=(a19*a11);
+  a27=(a09*a26);
+  a22=(a22-a20);
+  a22=(a22-a08);
+  a08=(a13*a22);
+  a20=(a09*a22);
+  a28=(a11*a20);
+  a08=(a08+a28);
+  a27=(a27+a08);
+  a08=(a07*a27);
+  a26=(a26/a25);
+  a08=(a08-a26);
+  a26=(a06*a08);
+  a26=(a03*a26);
+  a28=(a11*a23);
+  a28=(a28/a25);
+  a29=(a24/a05);
+  a30=(a28+a29);
+  a26=(a26/a30);
+  a24=(a06*a24);
+  a24=(a24*a03);
+  a24=(a24/a30);
+  a24=(a24/a30);
+  a31=(a23*a22);
+  a32=casadi_sq(a11);
+  a33=(a31+a32);
+  a33=(a33/a25);
+  a34=(a28/a25);
+  a35=(a34*a27);
+  a33=(a33+a35);
+  a08=(a08/a05);
+  a08=(a33+a08);
+  a35=(a24*a08);
+  a26=(a26-a35);
+  a35=(a06*a03);
+  a35=(a35/a30);
+  a36=arg[0][4];
+  a37=(a36/a05);
+  a10=(a10-a32);
+  a10=(a10/a25);
+  a38=(a28/a05);
+  a38=(a10+a38);
+  a37=(a37/a38);
+  a39=(a35-a37);
+  a39=(a05*a39);
+  a36=(a36/a38);
+  a39=(a39-a36);
+  a40=(a39*a33);
+  a37=(a37/a38);
+  a41=(a10/a25);
+  a42=(a41*a27);
+  a43=(a11+a11);
+  a22=(a43*a22);
+  a22=(a22/a25);
+  a42=(a42-a22);
+  a33=(a33/a05);
+  a33=(a42+a33);
+  a22=(a37*a33);
+  a35=(a35/a30);
+  a44=(a35*a08);
+  a22=(a22-a44);
+  a22=(a05*a22);
+  a36=(a36/a38);
+  a33=(a36*a33);
+  a22=(a22+a33);
+  a33=(a28*a22);
+  a40=(a40+a33);
+  a26=(a26-a40);
+  if (res[0]!=0) res[0][17]=a26;
+  a42=(a39*a42);
+  a26=(a10*a22);
+  a42=(a42+a26);
+  a32=(a32+a31);
+  a32=(a32/a25);
+  a31=(a23*a11);
+  a31=(a31/a25);
+  a26=(a31/a25);
+  a40=(a26*a27);
+  a32=(a32+a40);
+  a32=(a06*a32);
+  a32=(a03*a32);
+  a32=(a32/a30);
+  a40=(a06*a31);
+  a40=(a40*a03);
+  a40=(a40/a30);
+  a40=(a40/a30);
+  a33=(a40*a08);
+  a32=(a32-a33);
+  a42=(a42-a32);
+  if (res[0]!=0) res[0][18]=a42;
+  a42=(a13/a25);
+  a32=(a09*a23);
+  a32=(a32/a25);
+  a33=(a32/a25);
+  a44=(a33*a27);
+  a44=(a42+a44);
+  a44=(a39*a44);
+  a22=(a32*a22);
+  a44=(a44+a22);
+  a20=(a20/a25);
+  a22=(a42/a25);
+  a27=(a22*a27);
+  a20=(a20+a27);
+  a20=(a20/a05);
+  a20=(a04*a20);
+  a20=(a03*a20);
+  a20=(a20/a30);
+  a42=(a42/a05);
+  a27=(a42*a04);
+  a27=(a27*a03);
+  a27=(a27/a30);
+  a27=(a27/a30);
+  a08=(a27*a08);
+  a20=(a20-a08);
+  a44=(a44-a20);
+  if (res[0]!=0) res[0][19]=a44;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a29=(a03*a29);
+  a29=(a29/a30);
+  a44=(a03/a05);
+  a44=(a44/a30);
+  a44=(a05*a44);
+  a20=(a28*a44);
+  a20=(a02+a20);
+  a29=(a29-a20);
+  if (res[0]!=0) res[0][24]=a29;
+  a29=(a10*a44);
+  a31=(a31/a05);
+  a31=(a03*a31);
+  a31=(a31/a30);
+  a29=(a29-a31);
+  if (res[0]!=0) res[0][25]=a29;
+  a44=(a32*a44);
+  a42=(a03*a42);
+  a42=(a42/a30);
+  a44=(a44-a42);
+  if (res[0]!=0) res[0][26]=a44;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a38=(CLIMB_R(1.)/a38);
+  a38=(a38+a38);
+  a44=(a28*a38);
+  if (res[0]!=0) res[0][31]=a44;
+  a44=(a10*a38);
+  a44=(a02-a44);
+  if (res[0]!=0) res[0][32]=a44;
+  a38=(a32*a38);
+  a38=(-a38);
+  if (res[0]!=0) res[0][33]=a38;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a16=CLIMB_F(cos)(a16);
+  a15=(a15*a16);
+  a18=(a18*a15);
+  a18=(a12*a18);
+  a19=(a19*a18);
+  a17=(a17*a15);
+  a14=(a14*a17);
+  a14=(a09*a14);
+  a19=(a19-a14);
+  a17=(a19/a25);
+  a19=(a09*a19);
+  a21=(a21*a15);
+  a12=(a12*a21);
+  a13=(a13*a12);
+  a21=(a09*a12);
+  a15=(a11*a21);
+  a13=(a13+a15);
+  a19=(a19-a13);
+  a07=(a07*a19);
+  a17=(a17-a07);
+  a07=(a06*a17);
+  a07=(a03*a07);
+  a07=(a07/a30);
+  a23=(a23*a12);
+  a11=(a11*a18);
+  a23=(a23-a11);
+  a23=(a23/a25);
+  a34=(a34*a19);
+  a34=(a23-a34);
+  a17=(a17/a05);
+  a17=(a34+a17);
+  a24=(a24*a17);
+  a07=(a07-a24);
+  a24=(a39*a34);
+  a34=(a34/a05);
+  a43=(a43*a12);
+  a14=(a14+a43);
+  a14=(a14/a25);
+  a41=(a41*a19);
+  a14=(a14+a41);
+  a34=(a34-a14);
+  a37=(a37*a34);
+  a35=(a35*a17);
+  a37=(a37-a35);
+  a37=(a05*a37);
+  a36=(a36*a34);
+  a37=(a37+a36);
+  a28=(a28*a37);
+  a24=(a24+a28);
+  a07=(a07-a24);
+  if (res[0]!=0) res[0][45]=a07;
+  a10=(a10*a37);
+  a14=(a39*a14);
+  a10=(a10-a14);
+  a26=(a26*a19);
+  a23=(a23-a26);
+  a06=(a06*a23);
+  a06=(a03*a06);
+  a06=(a06/a30);
+  a40=(a40*a17);
+  a06=(a06-a40);
+  a10=(a10-a06);
+  if (res[0]!=0) res[0][46]=a10;
+  a32=(a32*a37);
+  a09=(a09*a18);
+  a09=(a09/a25);
+  a33=(a33*a19);
+  a09=(a09+a33);
+  a39=(a39*a09);
+  a32=(a32-a39);
+  a21=(a21/a25);
+  a22=(a22*a19);
+  a21=(a21-a22);
+  a21=(a21/a05);
+  a04=(a04*a21);
+  a03=(a03*a04);
+  a03=(a03/a30);
+  a27=(a27*a17);
+  a03=(a03-a27);
+  a32=(a32-a03);
+  if (res[0]!=0) res[0][47]=a32;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f96(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_slide_neg_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f97(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_slide_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_slide_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_slide_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_slide_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_slide_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_slide_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_slide_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_slide_neg:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0][3];
+  a02=arg[1][3];
+  a03=arg[1][0];
+  a04=(a02*a03);
+  a05=CLIMB_F(cos)(a00);
+  a06=(a04*a05);
+  a07=arg[1][4];
+  a08=arg[1][1];
+  a09=(a07*a08);
+  a10=arg[1][10];
+  a11=arg[0][6];
+  a12=CLIMB_F(sin)(a11);
+  a10=(a10*a12);
+  a12=CLIMB_F(cos)(a10);
+  a13=(a05*a12);
+  a00=CLIMB_F(sin)(a00);
+  a10=CLIMB_F(sin)(a10);
+  a14=(a00*a10);
+  a13=(a13-a14);
+  a13=(a09*a13);
+  a06=(a06-a13);
+  a13=arg[1][2];
+  a14=(a13*a08);
+  a15=(a14*a05);
+  a06=(a06+a15);
+  a04=(a04*a00);
+  a15=(a00*a12);
+  a05=(a05*a10);
+  a15=(a15+a05);
+  a09=(a09*a15);
+  a04=(a04-a09);
+  a14=(a14*a00);
+  a04=(a04+a14);
+  a14=(a06*a04);
+  a00=(a03+a08);
+  a09=arg[1][5];
+  a15=arg[1][6];
+  a09=(a09+a15);
+  a02=casadi_sq(a02);
+  a02=(a02*a03);
+  a09=(a09+a02);
+  a02=casadi_sq(a07);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=casadi_sq(a13);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=-CLIMB_R(2.);
+  a02=(a02*a07);
+  a02=(a02*a13);
+  a02=(a02*a08);
+  a02=(a02*a12);
+  a09=(a09+a02);
+  a09=(a00*a09);
+  a02=casadi_sq(a04);
+  a02=(a09-a02);
+  a12=(a00*a02);
+  a08=(a00*a06);
+  a13=(a06*a08);
+  a12=(a12-a13);
+  a14=(a14/a12);
+  a13=(a01*a14);
+  a07=-CLIMB_R(1.);
+  a03=arg[1][12];
+  a07=(a07-a03);
+  a13=(a13*a07);
+  a02=(a02/a12);
+  a03=arg[1][11];
+  a15=(a02/a03);
+  a15=(a15-a14);
+  a13=(a13/a15);
+  a13=(a13-a01);
+  a14=(a01/a03);
+  a02=(a14*a02);
+  a02=(a02*a07);
+  a02=(a02/a15);
+  a13=(a13-a02);
+  if (res[0]!=0) res[0][3]=a13;
+  a13=arg[0][4];
+  a02=casadi_sq(a06);
+  a09=(a09-a02);
+  a09=(a09/a12);
+  a09=(a01*a09);
+  a09=(a09*a07);
+  a09=(a09/a15);
+  a13=(a13-a09);
+  a06=(a04*a06);
+  a06=(a06/a12);
+  a14=(a14*a06);
+  a14=(a14*a07);
+  a14=(a14/a15);
+  a13=(a13+a14);
+  if (res[0]!=0) res[0][4]=a13;
+  a08=(a08/a12);
+  a08=(a08/a03);
+  a08=(a08*a01);
+  a08=(a08*a07);
+  a08=(a08/a15);
+  a03=arg[0][5];
+  a00=(a00*a04);
+  a00=(a00/a12);
+  a00=(a00*a01);
+  a00=(a00*a07);
+  a00=(a00/a15);
+  a03=(a03+a00);
+  a08=(a08-a03);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=CLIMB_R(3.1415926535897931e+00);
+  a08=(a08+a11);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f98(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_slide_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_slide_neg_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[1][12];
+  a03=(a00-a03);
+  a04=arg[0][3];
+  a05=arg[1][3];
+  a06=arg[1][0];
+  a07=(a05*a06);
+  a08=arg[0][2];
+  a09=CLIMB_F(sin)(a08);
+  a10=(a07*a09);
+  a11=arg[1][4];
+  a12=arg[1][1];
+  a13=(a11*a12);
+  a14=arg[1][10];
+  a15=arg[0][6];
+  a16=CLIMB_F(sin)(a15);
+  a16=(a14*a16);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a09*a17);
+  a08=CLIMB_F(cos)(a08);
+  a16=CLIMB_F(sin)(a16);
+  a19=(a08*a16);
+  a18=(a18+a19);
+  a19=(a13*a18);
+  a20=(a10-a19);
+  a21=arg[1][2];
+  a22=(a21*a12);
+  a23=(a22*a09);
+  a20=(a20+a23);
+  a19=(a19-a10);
+  a19=(a19-a23);
+  a23=(a20*a19);
+  a07=(a07*a08);
+  a10=(a08*a17);
+  a09=(a09*a16);
+  a10=(a10-a09);
+  a09=(a13*a10);
+  a07=(a07-a09);
+  a22=(a22*a08);
+  a07=(a07+a22);
+  a22=casadi_sq(a07);
+  a08=(a23+a22);
+  a09=(a06+a12);
+  a24=arg[1][5];
+  a25=arg[1][6];
+  a24=(a24+a25);
+  a05=casadi_sq(a05);
+  a05=(a05*a06);
+  a24=(a24+a05);
+  a05=casadi_sq(a11);
+  a05=(a05*a12);
+  a24=(a24+a05);
+  a05=casadi_sq(a21);
+  a05=(a05*a12);
+  a24=(a24+a05);
+  a05=-CLIMB_R(2.);
+  a05=(a05*a11);
+  a05=(a05*a21);
+  a05=(a05*a12);
+  a17=(a05*a17);
+  a24=(a24+a17);
+  a24=(a09*a24);
+  a17=casadi_sq(a20);
+  a17=(a24-a17);
+  a12=(a09*a17);
+  a21=(a09*a07);
+  a11=(a07*a21);
+  a12=(a12-a11);
+  a08=(a08/a12);
+  a11=(a07*a20);
+  a11=(a11/a12);
+  a06=(a11/a12);
+  a25=(a20+a20);
+  a26=(a25*a07);
+  a27=(a09*a26);
+  a28=(a21*a19);
+  a29=(a09*a19);
+  a30=(a07*a29);
+  a28=(a28+a30);
+  a27=(a27+a28);
+  a28=(a06*a27);
+  a08=(a08+a28);
+  a28=(a04*a08);
+  a28=(a03*a28);
+  a17=(a17/a12);
+  a30=arg[1][11];
+  a31=(a17/a30);
+  a32=(a31-a11);
+  a28=(a28/a32);
+  a33=(a04*a11);
+  a33=(a33*a03);
+  a33=(a33/a32);
+  a33=(a33/a32);
+  a34=(a17/a12);
+  a35=(a34*a27);
+  a26=(a26/a12);
+  a35=(a35-a26);
+  a26=(a35/a30);
+  a26=(a26-a08);
+  a08=(a33*a26);
+  a28=(a28-a08);
+  a08=(a04/a30);
+  a35=(a08*a35);
+  a35=(a03*a35);
+  a35=(a35/a32);
+  a17=(a08*a17);
+  a17=(a17*a03);
+  a17=(a17/a32);
+  a17=(a17/a32);
+  a36=(a17*a26);
+  a35=(a35-a36);
+  a28=(a28-a35);
+  if (res[0]!=0) res[0][17]=a28;
+  a23=(a22+a23);
+  a23=(a23/a12);
+  a28=(a20*a07);
+  a28=(a28/a12);
+  a35=(a28/a12);
+  a36=(a35*a27);
+  a23=(a23+a36);
+  a23=(a08*a23);
+  a23=(a03*a23);
+  a23=(a23/a32);
+  a36=(a08*a28);
+  a36=(a36*a03);
+  a36=(a36/a32);
+  a36=(a36/a32);
+  a37=(a36*a26);
+  a23=(a23-a37);
+  a24=(a24-a22);
+  a24=(a24/a12);
+  a22=(a24/a12);
+  a37=(a22*a27);
+  a38=(a07+a07);
+  a19=(a38*a19);
+  a19=(a19/a12);
+  a37=(a37-a19);
+  a37=(a04*a37);
+  a37=(a03*a37);
+  a37=(a37/a32);
+  a19=(a04*a24);
+  a19=(a19*a03);
+  a19=(a19/a32);
+  a19=(a19/a32);
+  a39=(a19*a26);
+  a37=(a37-a39);
+  a23=(a23-a37);
+  if (res[0]!=0) res[0][18]=a23;
+  a29=(a29/a12);
+  a23=(a21/a12);
+  a37=(a23/a12);
+  a39=(a37*a27);
+  a29=(a29+a39);
+  a29=(a29/a30);
+  a29=(a04*a29);
+  a29=(a03*a29);
+  a29=(a29/a32);
+  a39=(a23/a30);
+  a40=(a39*a04);
+  a40=(a40*a03);
+  a40=(a40/a32);
+  a40=(a40/a32);
+  a41=(a40*a26);
+  a29=(a29-a41);
+  a41=(a09*a20);
+  a41=(a41/a12);
+  a42=(a41/a12);
+  a27=(a42*a27);
+  a23=(a23+a27);
+  a23=(a04*a23);
+  a23=(a03*a23);
+  a23=(a23/a32);
+  a27=(a41*a04);
+  a27=(a27*a03);
+  a27=(a27/a32);
+  a27=(a27/a32);
+  a26=(a27*a26);
+  a23=(a23-a26);
+  a29=(a29-a23);
+  if (res[0]!=0) res[0][19]=a29;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a11=(a03*a11);
+  a11=(a11/a32);
+  a11=(a11+a00);
+  a31=(a03*a31);
+  a31=(a31/a32);
+  a11=(a11-a31);
+  if (res[0]!=0) res[0][24]=a11;
+  a28=(a28/a30);
+  a28=(a03*a28);
+  a28=(a28/a32);
+  a24=(a03*a24);
+  a24=(a24/a32);
+  a28=(a28-a24);
+  if (res[0]!=0) res[0][25]=a28;
+  a39=(a03*a39);
+  a39=(a39/a32);
+  a41=(a03*a41);
+  a41=(a41/a32);
+  a39=(a39-a41);
+  if (res[0]!=0) res[0][26]=a39;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  if (res[0]!=0) res[0][31]=a01;
+  if (res[0]!=0) res[0][32]=a02;
+  if (res[0]!=0) res[0][33]=a01;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a15=CLIMB_F(cos)(a15);
+  a14=(a14*a15);
+  a18=(a18*a14);
+  a18=(a13*a18);
+  a20=(a20*a18);
+  a10=(a10*a14);
+  a13=(a13*a10);
+  a10=(a07*a13);
+  a20=(a20-a10);
+  a20=(a20/a12);
+  a25=(a25*a13);
+  a16=(a16*a14);
+  a05=(a05*a16);
+  a05=(a09*a05);
+  a25=(a25-a05);
+  a16=(a09*a25);
+  a21=(a21*a18);
+  a14=(a09*a18);
+  a07=(a07*a14);
+  a21=(a21+a07);
+  a16=(a16-a21);
+  a06=(a06*a16);
+  a06=(a20-a06);
+  a21=(a04*a06);
+  a21=(a03*a21);
+  a21=(a21/a32);
+  a25=(a25/a12);
+  a34=(a34*a16);
+  a25=(a25-a34);
+  a34=(a25/a30);
+  a34=(a34-a06);
+  a33=(a33*a34);
+  a21=(a21-a33);
+  a25=(a08*a25);
+  a25=(a03*a25);
+  a25=(a25/a32);
+  a17=(a17*a34);
+  a25=(a25-a17);
+  a21=(a21-a25);
+  if (res[0]!=0) res[0][45]=a21;
+  a38=(a38*a18);
+  a05=(a05+a38);
+  a05=(a05/a12);
+  a22=(a22*a16);
+  a05=(a05+a22);
+  a05=(a04*a05);
+  a05=(a03*a05);
+  a05=(a05/a32);
+  a19=(a19*a34);
+  a05=(a05+a19);
+  a35=(a35*a16);
+  a20=(a20-a35);
+  a08=(a08*a20);
+  a08=(a03*a08);
+  a08=(a08/a32);
+  a36=(a36*a34);
+  a08=(a08-a36);
+  a05=(a05+a08);
+  if (res[0]!=0) res[0][46]=a05;
+  a14=(a14/a12);
+  a37=(a37*a16);
+  a14=(a14-a37);
+  a14=(a14/a30);
+  a14=(a04*a14);
+  a14=(a03*a14);
+  a14=(a14/a32);
+  a40=(a40*a34);
+  a14=(a14-a40);
+  a09=(a09*a13);
+  a09=(a09/a12);
+  a42=(a42*a16);
+  a09=(a09+a42);
+  a04=(a04*a09);
+  a03=(a03*a04);
+  a03=(a03/a32);
+  a27=(a27*a34);
+  a03=(a03+a27);
+  a14=(a14+a03);
+  if (res[0]!=0) res[0][47]=a14;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f99(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_slide_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f100(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_slide_neg_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0][3];
+  a02=arg[1][3];
+  a03=arg[1][0];
+  a04=(a02*a03);
+  a05=CLIMB_F(cos)(a00);
+  a06=(a04*a05);
+  a07=arg[1][4];
+  a08=arg[1][1];
+  a09=(a07*a08);
+  a10=arg[1][10];
+  a11=arg[0][6];
+  a12=CLIMB_F(sin)(a11);
+  a10=(a10*a12);
+  a12=CLIMB_F(cos)(a10);
+  a13=(a05*a12);
+  a00=CLIMB_F(sin)(a00);
+  a10=CLIMB_F(sin)(a10);
+  a14=(a00*a10);
+  a13=(a13-a14);
+  a13=(a09*a13);
+  a06=(a06-a13);
+  a13=arg[1][2];
+  a14=(a13*a08);
+  a15=(a14*a05);
+  a06=(a06+a15);
+  a04=(a04*a00);
+  a15=(a00*a12);
+  a05=(a05*a10);
+  a15=(a15+a05);
+  a09=(a09*a15);
+  a04=(a04-a09);
+  a14=(a14*a00);
+  a04=(a04+a14);
+  a14=(a06*a04);
+  a00=(a03+a08);
+  a09=arg[1][5];
+  a15=arg[1][6];
+  a09=(a09+a15);
+  a02=casadi_sq(a02);
+  a02=(a02*a03);
+  a09=(a09+a02);
+  a02=casadi_sq(a07);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=casadi_sq(a13);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=-CLIMB_R(2.);
+  a02=(a02*a07);
+  a02=(a02*a13);
+  a02=(a02*a08);
+  a02=(a02*a12);
+  a09=(a09+a02);
+  a09=(a00*a09);
+  a02=casadi_sq(a04);
+  a02=(a09-a02);
+  a12=(a00*a02);
+  a08=(a00*a06);
+  a13=(a06*a08);
+  a12=(a12-a13);
+  a14=(a14/a12);
+  a13=(a01*a14);
+  a07=-CLIMB_R(1.);
+  a03=arg[1][12];
+  a07=(a07-a03);
+  a13=(a13*a07);
+  a02=(a02/a12);
+  a03=arg[1][11];
+  a15=(a02/a03);
+  a15=(a15-a14);
+  a13=(a13/a15);
+  a13=(a13-a01);
+  a14=(a01/a03);
+  a02=(a14*a02);
+  a02=(a02*a07);
+  a02=(a02/a15);
+  a13=(a13-a02);
+  if (res[0]!=0) res[0][3]=a13;
+  a13=arg[0][4];
+  a02=casadi_sq(a06);
+  a09=(a09-a02);
+  a09=(a09/a12);
+  a09=(a01*a09);
+  a09=(a09*a07);
+  a09=(a09/a15);
+  a13=(a13-a09);
+  a06=(a04*a06);
+  a06=(a06/a12);
+  a14=(a14*a06);
+  a14=(a14*a07);
+  a14=(a14/a15);
+  a13=(a13+a14);
+  if (res[0]!=0) res[0][4]=a13;
+  a08=(a08/a12);
+  a08=(a08/a03);
+  a08=(a08*a01);
+  a08=(a08*a07);
+  a08=(a08/a15);
+  a03=arg[0][5];
+  a00=(a00*a04);
+  a00=(a00/a12);
+  a00=(a00*a01);
+  a00=(a00*a07);
+  a00=(a00/a15);
+  a03=(a03+a00);
+  a08=(a08-a03);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=CLIMB_R(3.1415926535897931e+00);
+  a08=(a08+a11);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f101(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_slide_neg_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_neg_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_neg_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_neg_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_neg_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[1][12];
+  a03=(a00-a03);
+  a04=arg[0][3];
+  a05=arg[1][3];
+  a06=arg[1][0];
+  a07=(a05*a06);
+  a08=arg[0][2];
+  a09=CLIMB_F(sin)(a08);
+  a10=(a07*a09);
+  a11=arg[1][4];
+  a12=arg[1][1];
+  a13=(a11*a12);
+  a14=arg[1][10];
+  a15=arg[0][6];
+  a16=CLIMB_F(sin)(a15);
+  a16=(a14*a16);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a09*a17);
+  a08=CLIMB_F(cos)(a08);
+  a16=CLIMB_F(sin)(a16);
+  a19=(a08*a16);
+  a18=(a18+a19);
+  a19=(a13*a18);
+  a20=(a10-a19);
+  a21=arg[1][2];
+  a22=(a21*a12);
+  a23=(a22*a09);
+  a20=(a20+a23);
+  a19=(a19-a10);
+  a19=(a19-a23);
+  a23=(a20*a19);
+  a07=(a07*a08);
+  a10=(a08*a17);
+  a09=(a09*a16);
+  a10=(a10-a09);
+  a09=(a13*a10);
+  a07=(a07-a09);
+  a22=(a22*a08);
+  a07=(a07+a22);
+  a22=casadi_sq(a07);
+  a08=(a23+a22);
+  a09=(a06+a12);
+  a24=arg[1][5];
+  a25=arg[1][6];
+  a24=(a24+a25);
+  a05=casadi_sq(a05);
+  a05=(a05*a06);
+  a24=(a24+a05);
+  a05=casadi_sq(a11);
+  a05=(a05*a12);
+  a24=(a24+a05);
+  a05=casadi_sq(a21);
+  a05=(a05*a12);
+  a24=(a24+a05);
+  a05=-CLIMB_R(2.);
+  a05=(a05*a11);
+  a05=(a05*a21);
+  a05=(a05*a12);
+  a17=(a05*a17);
+  a24=(a24+a17);
+  a24=(a09*a24);
+  a17=casadi_sq(a20);
+  a17=(a24-a17);
+  a12=(a09*a17);
+  a21=(a09*a07);
+  a11=(a07*a21);
+  a12=(a12-a11);
+  a08=(a08/a12);
+  a11=(a07*a20);
+  a11=(a11/a12);
+  a06=(a11/a12);
+  a25=(a20+a20);
+  a26=(a25*a07);
+  a27=(a09*a26);
+  a28=(a21*a19);
+  a29=(a09*a19);
+  a30=(a07*a29);
+  a28=(a28+a30);
+  a27=(a27+a28);
+  a28=(a06*a27);
+  a08=(a08+a28);
+  a28=(a04*a08);
+  a28=(a03*a28);
+  a17=(a17/a12);
+  a30=arg[1][11];
+  a31=(a17/a30);
+  a32=(a31-a11);
+  a28=(a28/a32);
+  a33=(a04*a11);
+  a33=(a33*a03);
+  a33=(a33/a32);
+  a33=(a33/a32);
+  a34=(a17/a12);
+  a35=(a34*a27);
+  a26=(a26/a12);
+  a35=(a35-a26);
+  a26=(a35/a30);
+  a26=(a26-a08);
+  a08=(a33*a26);
+  a28=(a28-a08);
+  a08=(a04/a30);
+  a35=(a08*a35);
+  a35=(a03*a35);
+  a35=(a35/a32);
+  a17=(a08*a17);
+  a17=(a17*a03);
+  a17=(a17/a32);
+  a17=(a17/a32);
+  a36=(a17*a26);
+  a35=(a35-a36);
+  a28=(a28-a35);
+  if (res[0]!=0) res[0][17]=a28;
+  a23=(a22+a23);
+  a23=(a23/a12);
+  a28=(a20*a07);
+  a28=(a28/a12);
+  a35=(a28/a12);
+  a36=(a35*a27);
+  a23=(a23+a36);
+  a23=(a08*a23);
+  a23=(a03*a23);
+  a23=(a23/a32);
+  a36=(a08*a28);
+  a36=(a36*a03);
+  a36=(a36/a32);
+  a36=(a36/a32);
+  a37=(a36*a26);
+  a23=(a23-a37);
+  a24=(a24-a22);
+  a24=(a24/a12);
+  a22=(a24/a12);
+  a37=(a22*a27);
+  a38=(a07+a07);
+  a19=(a38*a19);
+  a19=(a19/a12);
+  a37=(a37-a19);
+  a37=(a04*a37);
+  a37=(a03*a37);
+  a37=(a37/a32);
+  a19=(a04*a24);
+  a19=(a19*a03);
+  a19=(a19/a32);
+  a19=(a19/a32);
+  a39=(a19*a26);
+  a37=(a37-a39);
+  a23=(a23-a37);
+  if (res[0]!=0) res[0][18]=a23;
+  a29=(a29/a12);
+  a23=(a21/a12);
+  a37=(a23/a12);
+  a39=(a37*a27);
+  a29=(a29+a39);
+  a29=(a29/a30);
+  a29=(a04*a29);
+  a29=(a03*a29);
+  a29=(a29/a32);
+  a39=(a23/a30);
+  a40=(a39*a04);
+  a40=(a40*a03);
+  a40=(a40/a32);
+  a40=(a40/a32);
+  a41=(a40*a26);
+  a29=(a29-a41);
+  a41=(a09*a20);
+  a41=(a41/a12);
+  a42=(a41/a12);
+  a27=(a42*a27);
+  a23=(a23+a27);
+  a23=(a04*a23);
+  a23=(a03*a23);
+  a23=(a23/a32);
+  a27=(a41*a04);
+  a27=(a27*a03);
+  a27=(a27/a32);
+  a27=(a27/a32);
+  a26=(a27*a26);
+  a23=(a23-a26);
+  a29=(a29-a23);
+  if (res[0]!=0) res[0][19]=a29;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a11=(a03*a11);
+  a11=(a11/a32);
+  a11=(a11+a00);
+  a31=(a03*a31);
+  a31=(a31/a32);
+  a11=(a11-a31);
+  if (res[0]!=0) res[0][24]=a11;
+  a28=(a28/a30);
+  a28=(a03*a28);
+  a28=(a28/a32);
+  a24=(a03*a24);
+  a24=(a24/a32);
+  a28=(a28-a24);
+  if (res[0]!=0) res[0][25]=a28;
+  a39=(a03*a39);
+  a39=(a39/a32);
+  a41=(a03*a41);
+  a41=(a41/a32);
+  a39=(a39-a41);
+  if (res[0]!=0) res[0][26]=a39;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  if (res[0]!=0) res[0][31]=a01;
+  if (res[0]!=0) res[0][32]=a02;
+  if (res[0]!=0) res[0][33]=a01;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a15=CLIMB_F(cos)(a15);
+  a14=(a14*a15);
+  a18=(a18*a14);
+  a18=(a13*a18);
+  a20=(a20*a18);
+  a10=(a10*a14);
+  a13=(a13*a10);
+  a10=(a07*a13);
+  a20=(a20-a10);
+  a20=(a20/a12);
+  a25=(a25*a13);
+  a16=(a16*a14);
+  a05=(a05*a16);
+  a05=(a09*a05);
+  a25=(a25-a05);
+  a16=(a09*a25);
+  a21=(a21*a18);
+  a14=(a09*a18);
+  a07=(a07*a14);
+  a21=(a21+a07);
+  a16=(a16-a21);
+  a06=(a06*a16);
+  a06=(a20-a06);
+  a21=(a04*a06);
+  a21=(a03*a21);
+  a21=(a21/a32);
+  a25=(a25/a12);
+  a34=(a34*a16);
+  a25=(a25-a34);
+  a34=(a25/a30);
+  a34=(a34-a06);
+  a33=(a33*a34);
+  a21=(a21-a33);
+  a25=(a08*a25);
+  a25=(a03*a25);
+  a25=(a25/a32);
+  a17=(a17*a34);
+  a25=(a25-a17);
+  a21=(a21-a25);
+  if (res[0]!=0) res[0][45]=a21;
+  a38=(a38*a18);
+  a05=(a05+a38);
+  a05=(a05/a12);
+  a22=(a22*a16);
+  a05=(a05+a22);
+  a05=(a04*a05);
+  a05=(a03*a05);
+  a05=(a05/a32);
+  a19=(a19*a34);
+  a05=(a05+a19);
+  a35=(a35*a16);
+  a20=(a20-a35);
+  a08=(a08*a20);
+  a08=(a03*a08);
+  a08=(a08/a32);
+  a36=(a36*a34);
+  a08=(a08-a36);
+  a05=(a05+a08);
+  if (res[0]!=0) res[0][46]=a05;
+  a14=(a14/a12);
+  a37=(a37*a16);
+  a14=(a14-a37);
+  a14=(a14/a30);
+  a14=(a04*a14);
+  a14=(a03*a14);
+  a14=(a14/a32);
+  a40=(a40*a34);
+  a14=(a14-a40);
+  a09=(a09*a13);
+  a09=(a09/a12);
+  a42=(a42*a16);
+  a09=(a09+a42);
+  a04=(a04*a09);
+  a03=(a03*a04);
+  a03=(a03/a32);
+  a27=(a27*a34);
+  a03=(a03+a27);
+  a14=(a14+a03);
+  if (res[0]!=0) res[0][47]=a14;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f102(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_slide_pos_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f103(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_slide_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_slide_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_slide_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_slide_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_slide_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_slide_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_slide_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_slide_pos:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0][3];
+  a02=arg[1][3];
+  a03=arg[1][0];
+  a04=(a02*a03);
+  a05=CLIMB_F(cos)(a00);
+  a06=(a04*a05);
+  a07=arg[1][4];
+  a08=arg[1][1];
+  a09=(a07*a08);
+  a10=arg[1][10];
+  a11=arg[0][6];
+  a12=CLIMB_F(sin)(a11);
+  a10=(a10*a12);
+  a12=CLIMB_F(cos)(a10);
+  a13=(a05*a12);
+  a00=CLIMB_F(sin)(a00);
+  a10=CLIMB_F(sin)(a10);
+  a14=(a00*a10);
+  a13=(a13-a14);
+  a13=(a09*a13);
+  a06=(a06-a13);
+  a13=arg[1][2];
+  a14=(a13*a08);
+  a15=(a14*a05);
+  a06=(a06+a15);
+  a04=(a04*a00);
+  a15=(a00*a12);
+  a05=(a05*a10);
+  a15=(a15+a05);
+  a09=(a09*a15);
+  a04=(a04-a09);
+  a14=(a14*a00);
+  a04=(a04+a14);
+  a14=(a06*a04);
+  a00=(a03+a08);
+  a09=arg[1][5];
+  a15=arg[1][6];
+  a09=(a09+a15);
+  a02=casadi_sq(a02);
+  a02=(a02*a03);
+  a09=(a09+a02);
+  a02=casadi_sq(a07);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=casadi_sq(a13);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=-CLIMB_R(2.);
+  a02=(a02*a07);
+  a02=(a02*a13);
+  a02=(a02*a08);
+  a02=(a02*a12);
+  a09=(a09+a02);
+  a09=(a00*a09);
+  a02=casadi_sq(a04);
+  a02=(a09-a02);
+  a12=(a00*a02);
+  a08=(a00*a06);
+  a13=(a06*a08);
+  a12=(a12-a13);
+  a14=(a14/a12);
+  a13=(a01*a14);
+  a07=CLIMB_R(1.);
+  a03=arg[1][12];
+  a07=(a07+a03);
+  a13=(a13*a07);
+  a02=(a02/a12);
+  a15=arg[1][11];
+  a05=(a02/a15);
+  a14=(a14+a05);
+  a13=(a13/a14);
+  a13=(a13-a01);
+  a05=(a01/a15);
+  a02=(a05*a02);
+  a10=-CLIMB_R(1.);
+  a10=(a10-a03);
+  a02=(a02*a10);
+  a02=(a02/a14);
+  a13=(a13-a02);
+  if (res[0]!=0) res[0][3]=a13;
+  a13=arg[0][4];
+  a02=casadi_sq(a06);
+  a09=(a09-a02);
+  a09=(a09/a12);
+  a09=(a01*a09);
+  a09=(a09*a07);
+  a09=(a09/a14);
+  a13=(a13-a09);
+  a06=(a04*a06);
+  a06=(a06/a12);
+  a05=(a05*a06);
+  a05=(a05*a10);
+  a05=(a05/a14);
+  a13=(a13+a05);
+  if (res[0]!=0) res[0][4]=a13;
+  a08=(a08/a12);
+  a08=(a08/a15);
+  a08=(a08*a01);
+  a08=(a08*a10);
+  a08=(a08/a14);
+  a10=arg[0][5];
+  a00=(a00*a04);
+  a00=(a00/a12);
+  a00=(a00*a01);
+  a00=(a00*a07);
+  a00=(a00/a14);
+  a10=(a10+a00);
+  a08=(a08-a10);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=CLIMB_R(3.1415926535897931e+00);
+  a08=(a08+a11);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f104(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_slide_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_slide_pos_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[1][12];
+  a04=(a02+a03);
+  a05=arg[0][3];
+  a06=arg[1][3];
+  a07=arg[1][0];
+  a08=(a06*a07);
+  a09=arg[0][2];
+  a10=CLIMB_F(sin)(a09);
+  a11=(a08*a10);
+  a12=arg[1][4];
+  a13=arg[1][1];
+  a14=(a12*a13);
+  a15=arg[1][10];
+  a16=arg[0][6];
+  a17=CLIMB_F(sin)(a16);
+  a17=(a15*a17);
+  a18=CLIMB_F(cos)(a17);
+  a19=(a10*a18);
+  a09=CLIMB_F(cos)(a09);
+  a17=CLIMB_F(sin)(a17);
+  a20=(a09*a17);
+  a19=(a19+a20);
+  a20=(a14*a19);
+  a21=(a11-a20);
+  a22=arg[1][2];
+  a23=(a22*a13);
+  a24=(a23*a10);
+  a21=(a21+a24);
+  a20=(a20-a11);
+  a20=(a20-a24);
+  a24=(a21*a20);
+  a08=(a08*a09);
+  a11=(a09*a18);
+  a10=(a10*a17);
+  a11=(a11-a10);
+  a10=(a14*a11);
+  a08=(a08-a10);
+  a23=(a23*a09);
+  a08=(a08+a23);
+  a23=casadi_sq(a08);
+  a09=(a24+a23);
+  a10=(a07+a13);
+  a25=arg[1][5];
+  a26=arg[1][6];
+  a25=(a25+a26);
+  a06=casadi_sq(a06);
+  a06=(a06*a07);
+  a25=(a25+a06);
+  a06=casadi_sq(a12);
+  a06=(a06*a13);
+  a25=(a25+a06);
+  a06=casadi_sq(a22);
+  a06=(a06*a13);
+  a25=(a25+a06);
+  a06=-CLIMB_R(2.);
+  a06=(a06*a12);
+  a06=(a06*a22);
+  a06=(a06*a13);
+  a18=(a06*a18);
+  a25=(a25+a18);
+  a25=(a10*a25);
+  a18=casadi_sq(a21);
+  a18=(a25-a18);
+  a13=(a10*a18);
+  a22=(a10*a08);
+  a12=(a08*a22);
+  a13=(a13-a12);
+  a09=(a09/a13);
+  a12=(a08*a21);
+  a12=(a12/a13);
+  a07=(a12/a13);
+  a26=(a21+a21);
+  a27=(a26*a08);
+  a28=(a10*a27);
+  a29=(a22*a20);
+  a30=(a10*a20);
+  a31=(a08*a30);
+  a29=(a29+a31);
+  a28=(a28+a29);
+  a29=(a07*a28);
+  a09=(a09+a29);
+  a29=(a05*a09);
+  a29=(a04*a29);
+  a18=(a18/a13);
+  a31=arg[1][11];
+  a32=(a18/a31);
+  a33=(a12+a32);
+  a29=(a29/a33);
+  a34=(a05*a12);
+  a34=(a34*a04);
+  a34=(a34/a33);
+  a34=(a34/a33);
+  a35=(a18/a13);
+  a36=(a35*a28);
+  a27=(a27/a13);
+  a36=(a36-a27);
+  a27=(a36/a31);
+  a09=(a09+a27);
+  a27=(a34*a09);
+  a29=(a29-a27);
+  a03=(a00-a03);
+  a27=(a05/a31);
+  a36=(a27*a36);
+  a36=(a03*a36);
+  a36=(a36/a33);
+  a18=(a27*a18);
+  a18=(a18*a03);
+  a18=(a18/a33);
+  a18=(a18/a33);
+  a37=(a18*a09);
+  a36=(a36-a37);
+  a29=(a29-a36);
+  if (res[0]!=0) res[0][17]=a29;
+  a24=(a23+a24);
+  a24=(a24/a13);
+  a29=(a21*a08);
+  a29=(a29/a13);
+  a36=(a29/a13);
+  a37=(a36*a28);
+  a24=(a24+a37);
+  a24=(a27*a24);
+  a24=(a03*a24);
+  a24=(a24/a33);
+  a37=(a27*a29);
+  a37=(a37*a03);
+  a37=(a37/a33);
+  a37=(a37/a33);
+  a38=(a37*a09);
+  a24=(a24-a38);
+  a25=(a25-a23);
+  a25=(a25/a13);
+  a23=(a25/a13);
+  a38=(a23*a28);
+  a39=(a08+a08);
+  a20=(a39*a20);
+  a20=(a20/a13);
+  a38=(a38-a20);
+  a38=(a05*a38);
+  a38=(a04*a38);
+  a38=(a38/a33);
+  a20=(a05*a25);
+  a20=(a20*a04);
+  a20=(a20/a33);
+  a20=(a20/a33);
+  a40=(a20*a09);
+  a38=(a38-a40);
+  a24=(a24-a38);
+  if (res[0]!=0) res[0][18]=a24;
+  a30=(a30/a13);
+  a24=(a22/a13);
+  a38=(a24/a13);
+  a40=(a38*a28);
+  a30=(a30+a40);
+  a30=(a30/a31);
+  a30=(a05*a30);
+  a30=(a03*a30);
+  a30=(a30/a33);
+  a40=(a24/a31);
+  a41=(a40*a05);
+  a41=(a41*a03);
+  a41=(a41/a33);
+  a41=(a41/a33);
+  a42=(a41*a09);
+  a30=(a30-a42);
+  a42=(a10*a21);
+  a42=(a42/a13);
+  a43=(a42/a13);
+  a28=(a43*a28);
+  a24=(a24+a28);
+  a24=(a05*a24);
+  a24=(a04*a24);
+  a24=(a24/a33);
+  a28=(a42*a05);
+  a28=(a28*a04);
+  a28=(a28/a33);
+  a28=(a28/a33);
+  a09=(a28*a09);
+  a24=(a24-a09);
+  a30=(a30-a24);
+  if (res[0]!=0) res[0][19]=a30;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a12=(a04*a12);
+  a12=(a12/a33);
+  a12=(a12+a00);
+  a32=(a03*a32);
+  a32=(a32/a33);
+  a12=(a12-a32);
+  if (res[0]!=0) res[0][24]=a12;
+  a29=(a29/a31);
+  a29=(a03*a29);
+  a29=(a29/a33);
+  a25=(a04*a25);
+  a25=(a25/a33);
+  a29=(a29-a25);
+  if (res[0]!=0) res[0][25]=a29;
+  a40=(a03*a40);
+  a40=(a40/a33);
+  a42=(a04*a42);
+  a42=(a42/a33);
+  a40=(a40-a42);
+  if (res[0]!=0) res[0][26]=a40;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  if (res[0]!=0) res[0][31]=a01;
+  if (res[0]!=0) res[0][32]=a02;
+  if (res[0]!=0) res[0][33]=a01;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a16=CLIMB_F(cos)(a16);
+  a15=(a15*a16);
+  a19=(a19*a15);
+  a19=(a14*a19);
+  a21=(a21*a19);
+  a11=(a11*a15);
+  a14=(a14*a11);
+  a11=(a08*a14);
+  a21=(a21-a11);
+  a21=(a21/a13);
+  a26=(a26*a14);
+  a17=(a17*a15);
+  a06=(a06*a17);
+  a06=(a10*a06);
+  a26=(a26-a06);
+  a17=(a10*a26);
+  a22=(a22*a19);
+  a15=(a10*a19);
+  a08=(a08*a15);
+  a22=(a22+a08);
+  a17=(a17-a22);
+  a07=(a07*a17);
+  a07=(a21-a07);
+  a22=(a05*a07);
+  a22=(a04*a22);
+  a22=(a22/a33);
+  a26=(a26/a13);
+  a35=(a35*a17);
+  a26=(a26-a35);
+  a35=(a26/a31);
+  a07=(a07+a35);
+  a34=(a34*a07);
+  a22=(a22-a34);
+  a26=(a27*a26);
+  a26=(a03*a26);
+  a26=(a26/a33);
+  a18=(a18*a07);
+  a26=(a26-a18);
+  a22=(a22-a26);
+  if (res[0]!=0) res[0][45]=a22;
+  a39=(a39*a19);
+  a06=(a06+a39);
+  a06=(a06/a13);
+  a23=(a23*a17);
+  a06=(a06+a23);
+  a06=(a05*a06);
+  a06=(a04*a06);
+  a06=(a06/a33);
+  a20=(a20*a07);
+  a06=(a06+a20);
+  a36=(a36*a17);
+  a21=(a21-a36);
+  a27=(a27*a21);
+  a27=(a03*a27);
+  a27=(a27/a33);
+  a37=(a37*a07);
+  a27=(a27-a37);
+  a06=(a06+a27);
+  if (res[0]!=0) res[0][46]=a06;
+  a15=(a15/a13);
+  a38=(a38*a17);
+  a15=(a15-a38);
+  a15=(a15/a31);
+  a15=(a05*a15);
+  a03=(a03*a15);
+  a03=(a03/a33);
+  a41=(a41*a07);
+  a03=(a03-a41);
+  a10=(a10*a14);
+  a10=(a10/a13);
+  a43=(a43*a17);
+  a10=(a10+a43);
+  a05=(a05*a10);
+  a04=(a04*a05);
+  a04=(a04/a33);
+  a28=(a28*a07);
+  a04=(a04+a28);
+  a03=(a03+a04);
+  if (res[0]!=0) res[0][47]=a03;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f105(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_slide_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f106(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_slide_pos_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0][3];
+  a02=arg[1][3];
+  a03=arg[1][0];
+  a04=(a02*a03);
+  a05=CLIMB_F(cos)(a00);
+  a06=(a04*a05);
+  a07=arg[1][4];
+  a08=arg[1][1];
+  a09=(a07*a08);
+  a10=arg[1][10];
+  a11=arg[0][6];
+  a12=CLIMB_F(sin)(a11);
+  a10=(a10*a12);
+  a12=CLIMB_F(cos)(a10);
+  a13=(a05*a12);
+  a00=CLIMB_F(sin)(a00);
+  a10=CLIMB_F(sin)(a10);
+  a14=(a00*a10);
+  a13=(a13-a14);
+  a13=(a09*a13);
+  a06=(a06-a13);
+  a13=arg[1][2];
+  a14=(a13*a08);
+  a15=(a14*a05);
+  a06=(a06+a15);
+  a04=(a04*a00);
+  a15=(a00*a12);
+  a05=(a05*a10);
+  a15=(a15+a05);
+  a09=(a09*a15);
+  a04=(a04-a09);
+  a14=(a14*a00);
+  a04=(a04+a14);
+  a14=(a06*a04);
+  a00=(a03+a08);
+  a09=arg[1][5];
+  a15=arg[1][6];
+  a09=(a09+a15);
+  a02=casadi_sq(a02);
+  a02=(a02*a03);
+  a09=(a09+a02);
+  a02=casadi_sq(a07);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=casadi_sq(a13);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=-CLIMB_R(2.);
+  a02=(a02*a07);
+  a02=(a02*a13);
+  a02=(a02*a08);
+  a02=(a02*a12);
+  a09=(a09+a02);
+  a09=(a00*a09);
+  a02=casadi_sq(a04);
+  a02=(a09-a02);
+  a12=(a00*a02);
+  a08=(a00*a06);
+  a13=(a06*a08);
+  a12=(a12-a13);
+  a14=(a14/a12);
+  a13=(a01*a14);
+  a07=CLIMB_R(1.);
+  a03=arg[1][12];
+  a07=(a07+a03);
+  a13=(a13*a07);
+  a02=(a02/a12);
+  a15=arg[1][11];
+  a05=(a02/a15);
+  a14=(a14+a05);
+  a13=(a13/a14);
+  a13=(a13-a01);
+  a05=(a01/a15);
+  a02=(a05*a02);
+  a10=-CLIMB_R(1.);
+  a10=(a10-a03);
+  a02=(a02*a10);
+  a02=(a02/a14);
+  a13=(a13-a02);
+  if (res[0]!=0) res[0][3]=a13;
+  a13=arg[0][4];
+  a02=casadi_sq(a06);
+  a09=(a09-a02);
+  a09=(a09/a12);
+  a09=(a01*a09);
+  a09=(a09*a07);
+  a09=(a09/a14);
+  a13=(a13-a09);
+  a06=(a04*a06);
+  a06=(a06/a12);
+  a05=(a05*a06);
+  a05=(a05*a10);
+  a05=(a05/a14);
+  a13=(a13+a05);
+  if (res[0]!=0) res[0][4]=a13;
+  a08=(a08/a12);
+  a08=(a08/a15);
+  a08=(a08*a01);
+  a08=(a08*a10);
+  a08=(a08/a14);
+  a10=arg[0][5];
+  a00=(a00*a04);
+  a00=(a00/a12);
+  a00=(a00*a01);
+  a00=(a00*a07);
+  a00=(a00/a14);
+  a10=(a10+a00);
+  a08=(a08-a10);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=CLIMB_R(3.1415926535897931e+00);
+  a08=(a08+a11);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f107(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_slide_pos_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_pos_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_pos_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_pos_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_pos_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[1][12];
+  a04=(a02+a03);
+  a05=arg[0][3];
+  a06=arg[1][3];
+  a07=arg[1][0];
+  a08=(a06*a07);
+  a09=arg[0][2];
+  a10=CLIMB_F(sin)(a09);
+  a11=(a08*a10);
+  a12=arg[1][4];
+  a13=arg[1][1];
+  a14=(a12*a13);
+  a15=arg[1][10];
+  a16=arg[0][6];
+  a17=CLIMB_F(sin)(a16);
+  a17=(a15*a17);
+  a18=CLIMB_F(cos)(a17);
+  a19=(a10*a18);
+  a09=CLIMB_F(cos)(a09);
+  a17=CLIMB_F(sin)(a17);
+  a20=(a09*a17);
+  a19=(a19+a20);
+  a20=(a14*a19);
+  a21=(a11-a20);
+  a22=arg[1][2];
+  a23=(a22*a13);
+  a24=(a23*a10);
+  a21=(a21+a24);
+  a20=(a20-a11);
+  a20=(a20-a24);
+  a24=(a21*a20);
+  a08=(a08*a09);
+  a11=(a09*a18);
+  a10=(a10*a17);
+  a11=(a11-a10);
+  a10=(a14*a11);
+  a08=(a08-a10);
+  a23=(a23*a09);
+  a08=(a08+a23);
+  a23=casadi_sq(a08);
+  a09=(a24+a23);
+  a10=(a07+a13);
+  a25=arg[1][5];
+  a26=arg[1][6];
+  a25=(a25+a26);
+  a06=casadi_sq(a06);
+  a06=(a06*a07);
+  a25=(a25+a06);
+  a06=casadi_sq(a12);
+  a06=(a06*a13);
+  a25=(a25+a06);
+  a06=casadi_sq(a22);
+  a06=(a06*a13);
+  a25=(a25+a06);
+  a06=-CLIMB_R(2.);
+  a06=(a06*a12);
+  a06=(a06*a22);
+  a06=(a06*a13);
+  a18=(a06*a18);
+  a25=(a25+a18);
+  a25=(a10*a25);
+  a18=casadi_sq(a21);
+  a18=(a25-a18);
+  a13=(a10*a18);
+  a22=(a10*a08);
+  a12=(a08*a22);
+  a13=(a13-a12);
+  a09=(a09/a13);
+  a12=(a08*a21);
+  a12=(a12/a13);
+  a07=(a12/a13);
+  a26=(a21+a21);
+  a27=(a26*a08);
+  a28=(a10*a27);
+  a29=(a22*a20);
+  a30=(a10*a20);
+  a31=(a08*a30);
+  a29=(a29+a31);
+  a28=(a28+a29);
+  a29=(a07*a28);
+  a09=(a09+a29);
+  a29=(a05*a09);
+  a29=(a04*a29);
+  a18=(a18/a13);
+  a31=arg[1][11];
+  a32=(a18/a31);
+  a33=(a12+a32);
+  a29=(a29/a33);
+  a34=(a05*a12);
+  a34=(a34*a04);
+  a34=(a34/a33);
+  a34=(a34/a33);
+  a35=(a18/a13);
+  a36=(a35*a28);
+  a27=(a27/a13);
+  a36=(a36-a27);
+  a27=(a36/a31);
+  a09=(a09+a27);
+  a27=(a34*a09);
+  a29=(a29-a27);
+  a03=(a00-a03);
+  a27=(a05/a31);
+  a36=(a27*a36);
+  a36=(a03*a36);
+  a36=(a36/a33);
+  a18=(a27*a18);
+  a18=(a18*a03);
+  a18=(a18/a33);
+  a18=(a18/a33);
+  a37=(a18*a09);
+  a36=(a36-a37);
+  a29=(a29-a36);
+  if (res[0]!=0) res[0][17]=a29;
+  a24=(a23+a24);
+  a24=(a24/a13);
+  a29=(a21*a08);
+  a29=(a29/a13);
+  a36=(a29/a13);
+  a37=(a36*a28);
+  a24=(a24+a37);
+  a24=(a27*a24);
+  a24=(a03*a24);
+  a24=(a24/a33);
+  a37=(a27*a29);
+  a37=(a37*a03);
+  a37=(a37/a33);
+  a37=(a37/a33);
+  a38=(a37*a09);
+  a24=(a24-a38);
+  a25=(a25-a23);
+  a25=(a25/a13);
+  a23=(a25/a13);
+  a38=(a23*a28);
+  a39=(a08+a08);
+  a20=(a39*a20);
+  a20=(a20/a13);
+  a38=(a38-a20);
+  a38=(a05*a38);
+  a38=(a04*a38);
+  a38=(a38/a33);
+  a20=(a05*a25);
+  a20=(a20*a04);
+  a20=(a20/a33);
+  a20=(a20/a33);
+  a40=(a20*a09);
+  a38=(a38-a40);
+  a24=(a24-a38);
+  if (res[0]!=0) res[0][18]=a24;
+  a30=(a30/a13);
+  a24=(a22/a13);
+  a38=(a24/a13);
+  a40=(a38*a28);
+  a30=(a30+a40);
+  a30=(a30/a31);
+  a30=(a05*a30);
+  a30=(a03*a30);
+  a30=(a30/a33);
+  a40=(a24/a31);
+  a41=(a40*a05);
+  a41=(a41*a03);
+  a41=(a41/a33);
+  a41=(a41/a33);
+  a42=(a41*a09);
+  a30=(a30-a42);
+  a42=(a10*a21);
+  a42=(a42/a13);
+  a43=(a42/a13);
+  a28=(a43*a28);
+  a24=(a24+a28);
+  a24=(a05*a24);
+  a24=(a04*a24);
+  a24=(a24/a33);
+  a28=(a42*a05);
+  a28=(a28*a04);
+  a28=(a28/a33);
+  a28=(a28/a33);
+  a09=(a28*a09);
+  a24=(a24-a09);
+  a30=(a30-a24);
+  if (res[0]!=0) res[0][19]=a30;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a12=(a04*a12);
+  a12=(a12/a33);
+  a12=(a12+a00);
+  a32=(a03*a32);
+  a32=(a32/a33);
+  a12=(a12-a32);
+  if (res[0]!=0) res[0][24]=a12;
+  a29=(a29/a31);
+  a29=(a03*a29);
+  a29=(a29/a33);
+  a25=(a04*a25);
+  a25=(a25/a33);
+  a29=(a29-a25);
+  if (res[0]!=0) res[0][25]=a29;
+  a40=(a03*a40);
+  a40=(a40/a33);
+  a42=(a04*a42);
+  a42=(a42/a33);
+  a40=(a40-a42);
+  if (res[0]!=0) res[0][26]=a40;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  if (res[0]!=0) res[0][31]=a01;
+  if (res[0]!=0) res[0][32]=a02;
+  if (res[0]!=0) res[0][33]=a01;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a16=CLIMB_F(cos)(a16);
+  a15=(a15*a16);
+  a19=(a19*a15);
+  a19=(a14*a19);
+  a21=(a21*a19);
+  a11=(a11*a15);
+  a14=(a14*a11);
+  a11=(a08*a14);
+  a21=(a21-a11);
+  a21=(a21/a13);
+  a26=(a26*a14);
+  a17=(a17*a15);
+  a06=(a06*a17);
+  a06=(a10*a06);
+  a26=(a26-a06);
+  a17=(a10*a26);
+  a22=(a22*a19);
+  a15=(a10*a19);
+  a08=(a08*a15);
+  a22=(a22+a08);
+  a17=(a17-a22);
+  a07=(a07*a17);
+  a07=(a21-a07);
+  a22=(a05*a07);
+  a22=(a04*a22);
+  a22=(a22/a33);
+  a26=(a26/a13);
+  a35=(a35*a17);
+  a26=(a26-a35);
+  a35=(a26/a31);
+  a07=(a07+a35);
+  a34=(a34*a07);
+  a22=(a22-a34);
+  a26=(a27*a26);
+  a26=(a03*a26);
+  a26=(a26/a33);
+  a18=(a18*a07);
+  a26=(a26-a18);
+  a22=(a22-a26);
+  if (res[0]!=0) res[0][45]=a22;
+  a39=(a39*a19);
+  a06=(a06+a39);
+  a06=(a06/a13);
+  a23=(a23*a17);
+  a06=(a06+a23);
+  a06=(a05*a06);
+  a06=(a04*a06);
+  a06=(a06/a33);
+  a20=(a20*a07);
+  a06=(a06+a20);
+  a36=(a36*a17);
+  a21=(a21-a36);
+  a27=(a27*a21);
+  a27=(a03*a27);
+  a27=(a27/a33);
+  a37=(a37*a07);
+  a27=(a27-a37);
+  a06=(a06+a27);
+  if (res[0]!=0) res[0][46]=a06;
+  a15=(a15/a13);
+  a38=(a38*a17);
+  a15=(a15-a38);
+  a15=(a15/a31);
+  a15=(a05*a15);
+  a03=(a03*a15);
+  a03=(a03/a33);
+  a41=(a41*a07);
+  a03=(a03-a41);
+  a10=(a10*a14);
+  a10=(a10/a13);
+  a43=(a43*a17);
+  a10=(a10+a43);
+  a05=(a05*a10);
+  a04=(a04*a05);
+  a04=(a04/a33);
+  a28=(a28*a07);
+  a04=(a04+a28);
+  a03=(a03+a04);
+  if (res[0]!=0) res[0][47]=a03;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f108(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_stick_c_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f109(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_c_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_c_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_c_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_c_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_c_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_c_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_c_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_stick_c_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_stick_c_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_stick_c_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_stick_c_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_stick_c_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_stick_c_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_stick_c_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_stick_c:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=arg[1][5];
+  a05=arg[1][6];
+  a04=(a04+a05);
+  a05=arg[1][3];
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1][4];
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1][2];
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-CLIMB_R(2.);
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a09=(a09*a11);
+  a11=CLIMB_F(cos)(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=CLIMB_F(sin)(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a12=(a01*a11);
+  a00=CLIMB_F(cos)(a00);
+  a09=CLIMB_F(sin)(a09);
+  a13=(a00*a09);
+  a12=(a12+a13);
+  a12=(a06*a12);
+  a08=(a08-a12);
+  a07=(a07*a02);
+  a02=(a07*a01);
+  a08=(a08+a02);
+  a02=casadi_sq(a08);
+  a02=(a04-a02);
+  a12=(a03*a02);
+  a05=(a05*a00);
+  a11=(a00*a11);
+  a01=(a01*a09);
+  a11=(a11-a01);
+  a06=(a06*a11);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a12=(a12-a00);
+  a02=(a02/a12);
+  a00=CLIMB_R(1.);
+  a06=arg[1][12];
+  a00=(a00+a06);
+  a06=(a02*a00);
+  a11=arg[0][4];
+  a01=arg[1][11];
+  a09=(a11/a01);
+  a13=casadi_sq(a05);
+  a04=(a04-a13);
+  a04=(a04/a12);
+  a13=(a05*a08);
+  a13=(a13/a12);
+  a14=(a13/a01);
+  a15=casadi_sign(a11);
+  a14=(a14*a15);
+  a14=(a04+a14);
+  a09=(a09/a14);
+  a09=(a09*a15);
+  a14=(a11/a14);
+  a01=(a02/a01);
+  a16=(a13*a15);
+  a01=(a01+a16);
+  a01=(a14*a01);
+  a01=(a01*a15);
+  a16=arg[0][3];
+  a01=(a01-a16);
+  a01=(a04*a01);
+  a02=(a02*a04);
+  a17=casadi_sq(a13);
+  a02=(a02-a17);
+  a01=(a01/a02);
+  a01=(a09-a01);
+  a06=(a06*a01);
+  a02=(a13/a04);
+  a17=(a00*a01);
+  a17=(a17-a09);
+  a02=(a02*a17);
+  a15=casadi_sq(a15);
+  a14=(a14*a15);
+  a02=(a02-a14);
+  a13=(a13*a02);
+  a16=(a16+a13);
+  a06=(a06-a16);
+  if (res[0]!=0) res[0][3]=a06;
+  a04=(a04*a02);
+  a11=(a11+a04);
+  a05=(a08*a05);
+  a05=(a05/a12);
+  a05=(a05*a00);
+  a05=(a05*a01);
+  a11=(a11-a05);
+  if (res[0]!=0) res[0][4]=a11;
+  a03=(a03*a08);
+  a03=(a03/a12);
+  a03=(a03*a02);
+  a02=arg[0][5];
+  a03=(a03-a02);
+  a07=(a07/a12);
+  a07=(a07*a00);
+  a07=(a07*a01);
+  a03=(a03-a07);
+  if (res[0]!=0) res[0][5]=a03;
+  a03=CLIMB_R(3.1415926535897931e+00);
+  a03=(a03+a10);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f110(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_c_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_c_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_stick_c_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_c_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_c_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_c_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_c_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_stick_c_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[0][4];
+  a04=arg[1][11];
+  a05=(a03/a04);
+  a06=arg[1][0];
+  a07=arg[1][1];
+  a08=(a06+a07);
+  a09=arg[1][5];
+  a10=arg[1][6];
+  a09=(a09+a10);
+  a10=arg[1][3];
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1][4];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1][2];
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-CLIMB_R(2.);
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1][10];
+  a15=arg[0][6];
+  a16=CLIMB_F(sin)(a15);
+  a16=(a14*a16);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a13*a17);
+  a09=(a09+a18);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0][2];
+  a18=CLIMB_F(cos)(a06);
+  a19=(a10*a18);
+  a11=(a11*a07);
+  a20=(a18*a17);
+  a06=CLIMB_F(sin)(a06);
+  a16=CLIMB_F(sin)(a16);
+  a21=(a06*a16);
+  a20=(a20-a21);
+  a21=(a11*a20);
+  a19=(a19-a21);
+  a12=(a12*a07);
+  a07=(a12*a18);
+  a19=(a19+a07);
+  a07=casadi_sq(a19);
+  a21=(a09-a07);
+  a10=(a10*a06);
+  a17=(a06*a17);
+  a18=(a18*a16);
+  a17=(a17+a18);
+  a18=(a11*a17);
+  a22=(a10-a18);
+  a12=(a12*a06);
+  a22=(a22+a12);
+  a06=casadi_sq(a22);
+  a09=(a09-a06);
+  a06=(a08*a09);
+  a23=(a08*a19);
+  a24=(a19*a23);
+  a06=(a06-a24);
+  a21=(a21/a06);
+  a24=(a19*a22);
+  a24=(a24/a06);
+  a25=(a24/a04);
+  a26=casadi_sign(a03);
+  a25=(a25*a26);
+  a25=(a21+a25);
+  a05=(a05/a25);
+  a27=(a05*a26);
+  a03=(a03/a25);
+  a09=(a09/a06);
+  a28=(a09/a04);
+  a29=(a24*a26);
+  a28=(a28+a29);
+  a29=(a03*a28);
+  a29=(a29*a26);
+  a30=arg[0][3];
+  a29=(a29-a30);
+  a30=(a21*a29);
+  a31=(a09*a21);
+  a32=casadi_sq(a24);
+  a31=(a31-a32);
+  a30=(a30/a31);
+  a32=(a27-a30);
+  a33=arg[1][12];
+  a33=(a02+a33);
+  a34=(a09/a06);
+  a35=(a22+a22);
+  a36=(a35*a19);
+  a37=(a08*a36);
+  a18=(a18-a10);
+  a18=(a18-a12);
+  a12=(a23*a18);
+  a10=(a08*a18);
+  a38=(a19*a10);
+  a12=(a12+a38);
+  a37=(a37+a12);
+  a12=(a34*a37);
+  a36=(a36/a06);
+  a12=(a12-a36);
+  a36=(a33*a12);
+  a36=(a32*a36);
+  a38=(a09*a33);
+  a05=(a05/a25);
+  a39=(a21/a06);
+  a40=(a39*a37);
+  a41=(a19+a19);
+  a42=(a41*a18);
+  a42=(a42/a06);
+  a40=(a40-a42);
+  a18=(a22*a18);
+  a42=(a18+a07);
+  a42=(a42/a06);
+  a43=(a24/a06);
+  a44=(a43*a37);
+  a42=(a42+a44);
+  a44=(a42/a04);
+  a44=(a26*a44);
+  a44=(a40+a44);
+  a45=(a05*a44);
+  a45=(a26*a45);
+  a46=(a29*a40);
+  a47=(a12/a04);
+  a48=(a26*a42);
+  a47=(a47+a48);
+  a47=(a03*a47);
+  a48=(a03/a25);
+  a44=(a48*a44);
+  a49=(a28*a44);
+  a47=(a47-a49);
+  a47=(a26*a47);
+  a47=(a21*a47);
+  a46=(a46+a47);
+  a46=(a46/a31);
+  a30=(a30/a31);
+  a12=(a21*a12);
+  a47=(a09*a40);
+  a12=(a12+a47);
+  a47=(a24+a24);
+  a49=(a47*a42);
+  a12=(a12-a49);
+  a12=(a30*a12);
+  a46=(a46-a12);
+  a46=(a45+a46);
+  a12=(a38*a46);
+  a36=(a36-a12);
+  a12=(a24/a21);
+  a49=(a33*a32);
+  a49=(a49-a27);
+  a27=(a12*a49);
+  a50=casadi_sq(a26);
+  a51=(a03*a50);
+  a27=(a27-a51);
+  a51=(a27*a42);
+  a42=(a42/a21);
+  a52=(a12/a21);
+  a53=(a52*a40);
+  a42=(a42-a53);
+  a42=(a49*a42);
+  a53=(a33*a46);
+  a45=(a45-a53);
+  a45=(a12*a45);
+  a42=(a42+a45);
+  a44=(a50*a44);
+  a42=(a42+a44);
+  a44=(a24*a42);
+  a51=(a51+a44);
+  a36=(a36-a51);
+  if (res[0]!=0) res[0][17]=a36;
+  a40=(a27*a40);
+  a36=(a21*a42);
+  a40=(a40+a36);
+  a07=(a07+a18);
+  a07=(a07/a06);
+  a18=(a22*a19);
+  a18=(a18/a06);
+  a36=(a18/a06);
+  a51=(a36*a37);
+  a07=(a07+a51);
+  a07=(a33*a07);
+  a07=(a32*a07);
+  a18=(a18*a33);
+  a51=(a18*a46);
+  a07=(a07-a51);
+  a40=(a40-a07);
+  if (res[0]!=0) res[0][18]=a40;
+  a40=(a23/a06);
+  a07=(a08*a22);
+  a07=(a07/a06);
+  a51=(a07/a06);
+  a44=(a51*a37);
+  a44=(a40+a44);
+  a44=(a27*a44);
+  a42=(a07*a42);
+  a44=(a44+a42);
+  a10=(a10/a06);
+  a42=(a40/a06);
+  a37=(a42*a37);
+  a10=(a10+a37);
+  a10=(a33*a10);
+  a10=(a32*a10);
+  a40=(a40*a33);
+  a46=(a40*a46);
+  a10=(a10-a46);
+  a44=(a44-a10);
+  if (res[0]!=0) res[0][19]=a44;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a44=(a21/a31);
+  a10=(a38*a44);
+  a46=(a33*a44);
+  a46=(a12*a46);
+  a37=(a24*a46);
+  a37=(a02+a37);
+  a10=(a10-a37);
+  if (res[0]!=0) res[0][24]=a10;
+  a10=(a21*a46);
+  a37=(a18*a44);
+  a10=(a10-a37);
+  if (res[0]!=0) res[0][25]=a10;
+  a46=(a07*a46);
+  a44=(a40*a44);
+  a46=(a46-a44);
+  if (res[0]!=0) res[0][26]=a46;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a46=(CLIMB_R(1.)/a25);
+  a46=(a46/a04);
+  a46=(a26*a46);
+  a44=(a28/a25);
+  a44=(a26*a44);
+  a44=(a21*a44);
+  a44=(a44/a31);
+  a44=(a46-a44);
+  a10=(a38*a44);
+  a37=(a33*a44);
+  a37=(a37-a46);
+  a37=(a12*a37);
+  a25=(a50/a25);
+  a37=(a37-a25);
+  a25=(a24*a37);
+  a10=(a10-a25);
+  if (res[0]!=0) res[0][31]=a10;
+  a10=(a21*a37);
+  a10=(a02+a10);
+  a25=(a18*a44);
+  a10=(a10-a25);
+  if (res[0]!=0) res[0][32]=a10;
+  a37=(a07*a37);
+  a44=(a40*a44);
+  a37=(a37-a44);
+  if (res[0]!=0) res[0][33]=a37;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a15=CLIMB_F(cos)(a15);
+  a14=(a14*a15);
+  a20=(a20*a14);
+  a20=(a11*a20);
+  a35=(a35*a20);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a35=(a35-a13);
+  a16=(a35/a06);
+  a35=(a08*a35);
+  a17=(a17*a14);
+  a11=(a11*a17);
+  a23=(a23*a11);
+  a17=(a08*a11);
+  a14=(a19*a17);
+  a23=(a23+a14);
+  a35=(a35-a23);
+  a34=(a34*a35);
+  a16=(a16-a34);
+  a34=(a33*a16);
+  a34=(a32*a34);
+  a22=(a22*a11);
+  a19=(a19*a20);
+  a22=(a22-a19);
+  a22=(a22/a06);
+  a43=(a43*a35);
+  a43=(a22-a43);
+  a19=(a43/a04);
+  a19=(a26*a19);
+  a41=(a41*a11);
+  a13=(a13+a41);
+  a13=(a13/a06);
+  a39=(a39*a35);
+  a13=(a13+a39);
+  a19=(a19-a13);
+  a05=(a05*a19);
+  a05=(a26*a05);
+  a04=(a16/a04);
+  a39=(a26*a43);
+  a04=(a04+a39);
+  a03=(a03*a04);
+  a48=(a48*a19);
+  a28=(a28*a48);
+  a03=(a03-a28);
+  a26=(a26*a03);
+  a26=(a21*a26);
+  a29=(a29*a13);
+  a26=(a26-a29);
+  a26=(a26/a31);
+  a16=(a21*a16);
+  a09=(a09*a13);
+  a16=(a16-a09);
+  a47=(a47*a43);
+  a16=(a16-a47);
+  a30=(a30*a16);
+  a26=(a26-a30);
+  a26=(a05+a26);
+  a38=(a38*a26);
+  a34=(a34-a38);
+  a38=(a27*a43);
+  a43=(a43/a21);
+  a52=(a52*a13);
+  a43=(a43+a52);
+  a49=(a49*a43);
+  a43=(a33*a26);
+  a05=(a05-a43);
+  a12=(a12*a05);
+  a49=(a49+a12);
+  a50=(a50*a48);
+  a49=(a49+a50);
+  a24=(a24*a49);
+  a38=(a38+a24);
+  a34=(a34-a38);
+  if (res[0]!=0) res[0][45]=a34;
+  a21=(a21*a49);
+  a13=(a27*a13);
+  a21=(a21-a13);
+  a36=(a36*a35);
+  a22=(a22-a36);
+  a22=(a33*a22);
+  a22=(a32*a22);
+  a18=(a18*a26);
+  a22=(a22-a18);
+  a21=(a21-a22);
+  if (res[0]!=0) res[0][46]=a21;
+  a07=(a07*a49);
+  a08=(a08*a20);
+  a08=(a08/a06);
+  a51=(a51*a35);
+  a08=(a08+a51);
+  a27=(a27*a08);
+  a07=(a07-a27);
+  a17=(a17/a06);
+  a42=(a42*a35);
+  a17=(a17-a42);
+  a33=(a33*a17);
+  a32=(a32*a33);
+  a40=(a40*a26);
+  a32=(a32-a40);
+  a07=(a07-a32);
+  if (res[0]!=0) res[0][47]=a07;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f111(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_c_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_c_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_stick_c_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_c_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_c_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_c_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_c_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f112(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_stick_c_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=arg[1][5];
+  a05=arg[1][6];
+  a04=(a04+a05);
+  a05=arg[1][3];
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1][4];
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1][2];
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-CLIMB_R(2.);
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a09=(a09*a11);
+  a11=CLIMB_F(cos)(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=CLIMB_F(sin)(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a12=(a01*a11);
+  a00=CLIMB_F(cos)(a00);
+  a09=CLIMB_F(sin)(a09);
+  a13=(a00*a09);
+  a12=(a12+a13);
+  a12=(a06*a12);
+  a08=(a08-a12);
+  a07=(a07*a02);
+  a02=(a07*a01);
+  a08=(a08+a02);
+  a02=casadi_sq(a08);
+  a02=(a04-a02);
+  a12=(a03*a02);
+  a05=(a05*a00);
+  a11=(a00*a11);
+  a01=(a01*a09);
+  a11=(a11-a01);
+  a06=(a06*a11);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a12=(a12-a00);
+  a02=(a02/a12);
+  a00=CLIMB_R(1.);
+  a06=arg[1][12];
+  a00=(a00+a06);
+  a06=(a02*a00);
+  a11=arg[0][4];
+  a01=arg[1][11];
+  a09=(a11/a01);
+  a13=casadi_sq(a05);
+  a04=(a04-a13);
+  a04=(a04/a12);
+  a13=(a05*a08);
+  a13=(a13/a12);
+  a14=(a13/a01);
+  a15=casadi_sign(a11);
+  a14=(a14*a15);
+  a14=(a04+a14);
+  a09=(a09/a14);
+  a09=(a09*a15);
+  a14=(a11/a14);
+  a01=(a02/a01);
+  a16=(a13*a15);
+  a01=(a01+a16);
+  a01=(a14*a01);
+  a01=(a01*a15);
+  a16=arg[0][3];
+  a01=(a01-a16);
+  a01=(a04*a01);
+  a02=(a02*a04);
+  a17=casadi_sq(a13);
+  a02=(a02-a17);
+  a01=(a01/a02);
+  a01=(a09-a01);
+  a06=(a06*a01);
+  a02=(a13/a04);
+  a17=(a00*a01);
+  a17=(a17-a09);
+  a02=(a02*a17);
+  a15=casadi_sq(a15);
+  a14=(a14*a15);
+  a02=(a02-a14);
+  a13=(a13*a02);
+  a16=(a16+a13);
+  a06=(a06-a16);
+  if (res[0]!=0) res[0][3]=a06;
+  a04=(a04*a02);
+  a11=(a11+a04);
+  a05=(a08*a05);
+  a05=(a05/a12);
+  a05=(a05*a00);
+  a05=(a05*a01);
+  a11=(a11-a05);
+  if (res[0]!=0) res[0][4]=a11;
+  a03=(a03*a08);
+  a03=(a03/a12);
+  a03=(a03*a02);
+  a02=arg[0][5];
+  a03=(a03-a02);
+  a07=(a07/a12);
+  a07=(a07*a00);
+  a07=(a07*a01);
+  a03=(a03-a07);
+  if (res[0]!=0) res[0][5]=a03;
+  a03=CLIMB_R(3.1415926535897931e+00);
+  a03=(a03+a10);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f113(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_c_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_c_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_stick_c_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_c_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_c_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_c_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_c_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[0][4];
+  a04=arg[1][11];
+  a05=(a03/a04);
+  a06=arg[1][0];
+  a07=arg[1][1];
+  a08=(a06+a07);
+  a09=arg[1][5];
+  a10=arg[1][6];
+  a09=(a09+a10);
+  a10=arg[1][3];
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1][4];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1][2];
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-CLIMB_R(2.);
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1][10];
+  a15=arg[0][6];
+  a16=CLIMB_F(sin)(a15);
+  a16=(a14*a16);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a13*a17);
+  a09=(a09+a18);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0][2];
+  a18=CLIMB_F(cos)(a06);
+  a19=(a10*a18);
+  a11=(a11*a07);
+  a20=(a18*a17);
+  a06=CLIMB_F(sin)(a06);
+  a16=CLIMB_F(sin)(a16);
+  a21=(a06*a16);
+  a20=(a20-a21);
+  a21=(a11*a20);
+  a19=(a19-a21);
+  a12=(a12*a07);
+  a07=(a12*a18);
+  a19=(a19+a07);
+  a07=casadi_sq(a19);
+  a21=(a09-a07);
+  a10=(a10*a06);
+  a17=(a06*a17);
+  a18=(a18*a16);
+  a17=(a17+a18);
+  a18=(a11*a17);
+  a22=(a10-a18);
+  a12=(a12*a06);
+  a22=(a22+a12);
+  a06=casadi_sq(a22);
+  a09=(a09-a06);
+  a06=(a08*a09);
+  a23=(a08*a19);
+  a24=(a19*a23);
+  a06=(a06-a24);
+  a21=(a21/a06);
+  a24=(a19*a22);
+  a24=(a24/a06);
+  a25=(a24/a04);
+  a26=casadi_sign(a03);
+  a25=(a25*a26);
+  a25=(a21+a25);
+  a05=(a05/a25);
+  a27=(a05*a26);
+  a03=(a03/a25);
+  a09=(a09/a06);
+  a28=(a09/a04);
+  a29=(a24*a26);
+  a28=(a28+a29);
+  a29=(a03*a28);
+  a29=(a29*a26);
+  a30=arg[0][3];
+  a29=(a29-a30);
+  a30=(a21*a29);
+  a31=(a09*a21);
+  a32=casadi_sq(a24);
+  a31=(a31-a32);
+  a30=(a30/a31);
+  a32=(a27-a30);
+  a33=arg[1][12];
+  a33=(a02+a33);
+  a34=(a09/a06);
+  a35=(a22+a22);
+  a36=(a35*a19);
+  a37=(a08*a36);
+  a18=(a18-a10);
+  a18=(a18-a12);
+  a12=(a23*a18);
+  a10=(a08*a18);
+  a38=(a19*a10);
+  a12=(a12+a38);
+  a37=(a37+a12);
+  a12=(a34*a37);
+  a36=(a36/a06);
+  a12=(a12-a36);
+  a36=(a33*a12);
+  a36=(a32*a36);
+  a38=(a09*a33);
+  a05=(a05/a25);
+  a39=(a21/a06);
+  a40=(a39*a37);
+  a41=(a19+a19);
+  a42=(a41*a18);
+  a42=(a42/a06);
+  a40=(a40-a42);
+  a18=(a22*a18);
+  a42=(a18+a07);
+  a42=(a42/a06);
+  a43=(a24/a06);
+  a44=(a43*a37);
+  a42=(a42+a44);
+  a44=(a42/a04);
+  a44=(a26*a44);
+  a44=(a40+a44);
+  a45=(a05*a44);
+  a45=(a26*a45);
+  a46=(a29*a40);
+  a47=(a12/a04);
+  a48=(a26*a42);
+  a47=(a47+a48);
+  a47=(a03*a47);
+  a48=(a03/a25);
+  a44=(a48*a44);
+  a49=(a28*a44);
+  a47=(a47-a49);
+  a47=(a26*a47);
+  a47=(a21*a47);
+  a46=(a46+a47);
+  a46=(a46/a31);
+  a30=(a30/a31);
+  a12=(a21*a12);
+  a47=(a09*a40);
+  a12=(a12+a47);
+  a47=(a24+a24);
+  a49=(a47*a42);
+  a12=(a12-a49);
+  a12=(a30*a12);
+  a46=(a46-a12);
+  a46=(a45+a46);
+  a12=(a38*a46);
+  a36=(a36-a12);
+  a12=(a24/a21);
+  a49=(a33*a32);
+  a49=(a49-a27);
+  a27=(a12*a49);
+  a50=casadi_sq(a26);
+  a51=(a03*a50);
+  a27=(a27-a51);
+  a51=(a27*a42);
+  a42=(a42/a21);
+  a52=(a12/a21);
+  a53=(a52*a40);
+  a42=(a42-a53);
+  a42=(a49*a42);
+  a53=(a33*a46);
+  a45=(a45-a53);
+  a45=(a12*a45);
+  a42=(a42+a45);
+  a44=(a50*a44);
+  a42=(a42+a44);
+  a44=(a24*a42);
+  a51=(a51+a44);
+  a36=(a36-a51);
+  if (res[0]!=0) res[0][17]=a36;
+  a40=(a27*a40);
+  a36=(a21*a42);
+  a40=(a40+a36);
+  a07=(a07+a18);
+  a07=(a07/a06);
+  a18=(a22*a19);
+  a18=(a18/a06);
+  a36=(a18/a06);
+  a51=(a36*a37);
+  a07=(a07+a51);
+  a07=(a33*a07);
+  a07=(a32*a07);
+  a18=(a18*a33);
+  a51=(a18*a46);
+  a07=(a07-a51);
+  a40=(a40-a07);
+  if (res[0]!=0) res[0][18]=a40;
+  a40=(a23/a06);
+  a07=(a08*a22);
+  a07=(a07/a06);
+  a51=(a07/a06);
+  a44=(a51*a37);
+  a44=(a40+a44);
+  a44=(a27*a44);
+  a42=(a07*a42);
+  a44=(a44+a42);
+  a10=(a10/a06);
+  a42=(a40/a06);
+  a37=(a42*a37);
+  a10=(a10+a37);
+  a10=(a33*a10);
+  a10=(a32*a10);
+  a40=(a40*a33);
+  a46=(a40*a46);
+  a10=(a10-a46);
+  a44=(a44-a10);
+  if (res[0]!=0) res[0][19]=a44;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a44=(a21/a31);
+  a10=(a38*a44);
+  a46=(a33*a44);
+  a46=(a12*a46);
+  a37=(a24*a46);
+  a37=(a02+a37);
+  a10=(a10-a37);
+  if (res[0]!=0) res[0][24]=a10;
+  a10=(a21*a46);
+  a37=(a18*a44);
+  a10=(a10-a37);
+  if (res[0]!=0) res[0][25]=a10;
+  a46=(a07*a46);
+  a44=(a40*a44);
+  a46=(a46-a44);
+  if (res[0]!=0) res[0][26]=a46;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a46=(CLIMB_R(1.)/a25);
+  a46=(a46/a04);
+  a46=(a26*a46);
+  a44=(a28/a25);
+  a44=(a26*a44);
+  a44=(a21*a44);
+  a44=(a44/a31);
+  a44=(a46-a44);
+  a10=(a38*a44);
+  a37=(a33*a44);
+  a37=(a37-a46);
+  a37=(a12*a37);
+  a25=(a50/a25);
+  a37=(a37-a25);
+  a25=(a24*a37);
+  a10=(a10-a25);
+  if (res[0]!=0) res[0][31]=a10;
+  a10=(a21*a37);
+  a10=(a02+a10);
+  a25=(a18*a44);
+  a10=(a10-a25);
+  if (res[0]!=0) res[0][32]=a10;
+  a37=(a07*a37);
+  a44=(a40*a44);
+  a37=(a37-a44);
+  if (res[0]!=0) res[0][33]=a37;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a15=CLIMB_F(cos)(a15);
+  a14=(a14*a15);
+  a20=(a20*a14);
+  a20=(a11*a20);
+  a35=(a35*a20);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a35=(a35-a13);
+  a16=(a35/a06);
+  a35=(a08*a35);
+  a17=(a17*a14);
+  a11=(a11*a17);
+  a23=(a23*a11);
+  a17=(a08*a11);
+  a14=(a19*a17);
+  a23=(a23+a14);
+  a35=(a35-a23);
+  a34=(a34*a35);
+  a16=(a16-a34);
+  a34=(a33*a16);
+  a34=(a32*a34);
+  a22=(a22*a11);
+  a19=(a19*a20);
+  a22=(a22-a19);
+  a22=(a22/a06);
+  a43=(a43*a35);
+  a43=(a22-a43);
+  a19=(a43/a04);
+  a19=(a26*a19);
+  a41=(a41*a11);
+  a13=(a13+a41);
+  a13=(a13/a06);
+  a39=(a39*a35);
+  a13=(a13+a39);
+  a19=(a19-a13);
+  a05=(a05*a19);
+  a05=(a26*a05);
+  a04=(a16/a04);
+  a39=(a26*a43);
+  a04=(a04+a39);
+  a03=(a03*a04);
+  a48=(a48*a19);
+  a28=(a28*a48);
+  a03=(a03-a28);
+  a26=(a26*a03);
+  a26=(a21*a26);
+  a29=(a29*a13);
+  a26=(a26-a29);
+  a26=(a26/a31);
+  a16=(a21*a16);
+  a09=(a09*a13);
+  a16=(a16-a09);
+  a47=(a47*a43);
+  a16=(a16-a47);
+  a30=(a30*a16);
+  a26=(a26-a30);
+  a26=(a05+a26);
+  a38=(a38*a26);
+  a34=(a34-a38);
+  a38=(a27*a43);
+  a43=(a43/a21);
+  a52=(a52*a13);
+  a43=(a43+a52);
+  a49=(a49*a43);
+  a43=(a33*a26);
+  a05=(a05-a43);
+  a12=(a12*a05);
+  a49=(a49+a12);
+  a50=(a50*a48);
+  a49=(a49+a50);
+  a24=(a24*a49);
+  a38=(a38+a24);
+  a34=(a34-a38);
+  if (res[0]!=0) res[0][45]=a34;
+  a21=(a21*a49);
+  a13=(a27*a13);
+  a21=(a21-a13);
+  a36=(a36*a35);
+  a22=(a22-a36);
+  a22=(a33*a22);
+  a22=(a32*a22);
+  a18=(a18*a26);
+  a22=(a22-a18);
+  a21=(a21-a22);
+  if (res[0]!=0) res[0][46]=a21;
+  a07=(a07*a49);
+  a08=(a08*a20);
+  a08=(a08/a06);
+  a51=(a51*a35);
+  a08=(a08+a51);
+  a27=(a27*a08);
+  a07=(a07-a27);
+  a17=(a17/a06);
+  a42=(a42*a35);
+  a17=(a17-a42);
+  a33=(a33*a17);
+  a32=(a32*a33);
+  a40=(a40*a26);
+  a32=(a32-a40);
+  a07=(a07-a32);
+  if (res[0]!=0) res[0][47]=a07;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f114(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_stick_r_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f115(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_r_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_r_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_r_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_r_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_r_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_r_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_r_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_stick_r_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_stick_r_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_stick_r_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_stick_r_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_stick_r_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_stick_r_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_stick_r_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_stick_r:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0][3];
+  a02=arg[1][11];
+  a03=(a01/a02);
+  a04=arg[1][0];
+  a05=arg[1][1];
+  a06=(a04+a05);
+  a07=arg[1][5];
+  a08=arg[1][6];
+  a07=(a07+a08);
+  a08=arg[1][3];
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a07=(a07+a09);
+  a09=arg[1][4];
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a07=(a07+a10);
+  a10=arg[1][2];
+  a11=casadi_sq(a10);
+  a11=(a11*a05);
+  a07=(a07+a11);
+  a11=-CLIMB_R(2.);
+  a11=(a11*a09);
+  a11=(a11*a10);
+  a11=(a11*a05);
+  a12=arg[1][10];
+  a13=arg[0][6];
+  a14=CLIMB_F(sin)(a13);
+  a12=(a12*a14);
+  a14=CLIMB_F(cos)(a12);
+  a11=(a11*a14);
+  a07=(a07+a11);
+  a07=(a06*a07);
+  a08=(a08*a04);
+  a04=CLIMB_F(sin)(a00);
+  a11=(a08*a04);
+  a09=(a09*a05);
+  a15=(a04*a14);
+  a00=CLIMB_F(cos)(a00);
+  a12=CLIMB_F(sin)(a12);
+  a16=(a00*a12);
+  a15=(a15+a16);
+  a15=(a09*a15);
+  a11=(a11-a15);
+  a10=(a10*a05);
+  a05=(a10*a04);
+  a11=(a11+a05);
+  a05=casadi_sq(a11);
+  a05=(a07-a05);
+  a15=(a06*a05);
+  a08=(a08*a00);
+  a14=(a00*a14);
+  a04=(a04*a12);
+  a14=(a14-a04);
+  a09=(a09*a14);
+  a08=(a08-a09);
+  a10=(a10*a00);
+  a08=(a08+a10);
+  a10=(a06*a08);
+  a00=(a08*a10);
+  a15=(a15-a00);
+  a05=(a05/a15);
+  a00=(a03*a05);
+  a09=CLIMB_R(1.);
+  a14=arg[1][12];
+  a09=(a09+a14);
+  a00=(a00*a09);
+  a05=(a05/a02);
+  a14=(a08*a11);
+  a14=(a14/a15);
+  a04=arg[0][4];
+  a12=casadi_sign(a04);
+  a16=(a14*a12);
+  a05=(a05+a16);
+  a00=(a00/a05);
+  a16=casadi_sq(a08);
+  a07=(a07-a16);
+  a07=(a07/a15);
+  a16=(a14/a07);
+  a17=(a03*a09);
+  a17=(a17/a05);
+  a18=(a04/a02);
+  a19=(a14/a02);
+  a19=(a19*a12);
+  a19=(a07+a19);
+  a18=(a18/a19);
+  a18=(a18*a12);
+  a17=(a17-a18);
+  a16=(a16*a17);
+  a19=(a04/a19);
+  a12=casadi_sq(a12);
+  a19=(a19*a12);
+  a16=(a16-a19);
+  a14=(a14*a16);
+  a14=(a01+a14);
+  a00=(a00-a14);
+  if (res[0]!=0) res[0][3]=a00;
+  a07=(a07*a16);
+  a04=(a04+a07);
+  a08=(a11*a08);
+  a08=(a08/a15);
+  a03=(a03*a08);
+  a03=(a03*a09);
+  a03=(a03/a05);
+  a04=(a04-a03);
+  if (res[0]!=0) res[0][4]=a04;
+  a06=(a06*a11);
+  a06=(a06/a15);
+  a06=(a06*a16);
+  a16=arg[0][5];
+  a06=(a06-a16);
+  a10=(a10/a15);
+  a10=(a10/a02);
+  a10=(a10*a01);
+  a10=(a10*a09);
+  a10=(a10/a05);
+  a06=(a06-a10);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=CLIMB_R(3.1415926535897931e+00);
+  a06=(a06+a13);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f116(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_r_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_r_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_stick_r_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_r_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_r_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_r_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_r_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_stick_r_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[1][12];
+  a03=(a02+a03);
+  a04=arg[0][3];
+  a05=arg[1][11];
+  a06=(a04/a05);
+  a07=arg[1][0];
+  a08=arg[1][1];
+  a09=(a07+a08);
+  a10=arg[1][5];
+  a11=arg[1][6];
+  a10=(a10+a11);
+  a11=arg[1][3];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a10=(a10+a12);
+  a12=arg[1][4];
+  a13=casadi_sq(a12);
+  a13=(a13*a08);
+  a10=(a10+a13);
+  a13=arg[1][2];
+  a14=casadi_sq(a13);
+  a14=(a14*a08);
+  a10=(a10+a14);
+  a14=-CLIMB_R(2.);
+  a14=(a14*a12);
+  a14=(a14*a13);
+  a14=(a14*a08);
+  a15=arg[1][10];
+  a16=arg[0][6];
+  a17=CLIMB_F(sin)(a16);
+  a17=(a15*a17);
+  a18=CLIMB_F(cos)(a17);
+  a19=(a14*a18);
+  a10=(a10+a19);
+  a10=(a09*a10);
+  a11=(a11*a07);
+  a07=arg[0][2];
+  a19=CLIMB_F(sin)(a07);
+  a20=(a11*a19);
+  a12=(a12*a08);
+  a21=(a19*a18);
+  a07=CLIMB_F(cos)(a07);
+  a17=CLIMB_F(sin)(a17);
+  a22=(a07*a17);
+  a21=(a21+a22);
+  a22=(a12*a21);
+  a23=(a20-a22);
+  a13=(a13*a08);
+  a08=(a13*a19);
+  a23=(a23+a08);
+  a24=casadi_sq(a23);
+  a24=(a10-a24);
+  a25=(a09*a24);
+  a11=(a11*a07);
+  a18=(a07*a18);
+  a19=(a19*a17);
+  a18=(a18-a19);
+  a19=(a12*a18);
+  a11=(a11-a19);
+  a13=(a13*a07);
+  a11=(a11+a13);
+  a13=(a09*a11);
+  a07=(a11*a13);
+  a25=(a25-a07);
+  a24=(a24/a25);
+  a07=(a24/a25);
+  a19=(a23+a23);
+  a26=(a19*a11);
+  a27=(a09*a26);
+  a22=(a22-a20);
+  a22=(a22-a08);
+  a08=(a13*a22);
+  a20=(a09*a22);
+  a28=(a11*a20);
+  a08=(a08+a28);
+  a27=(a27+a08);
+  a08=(a07*a27);
+  a26=(a26/a25);
+  a08=(a08-a26);
+  a26=(a06*a08);
+  a26=(a03*a26);
+  a28=(a24/a05);
+  a29=(a11*a23);
+  a29=(a29/a25);
+  a30=arg[0][4];
+  a31=casadi_sign(a30);
+  a32=(a29*a31);
+  a32=(a28+a32);
+  a26=(a26/a32);
+  a24=(a06*a24);
+  a24=(a24*a03);
+  a24=(a24/a32);
+  a24=(a24/a32);
+  a08=(a08/a05);
+  a33=(a23*a22);
+  a34=casadi_sq(a11);
+  a35=(a33+a34);
+  a35=(a35/a25);
+  a36=(a29/a25);
+  a37=(a36*a27);
+  a35=(a35+a37);
+  a37=(a31*a35);
+  a08=(a08+a37);
+  a37=(a24*a08);
+  a26=(a26-a37);
+  a10=(a10-a34);
+  a10=(a10/a25);
+  a37=(a29/a10);
+  a38=(a06*a03);
+  a38=(a38/a32);
+  a39=(a30/a05);
+  a40=(a29/a05);
+  a40=(a40*a31);
+  a40=(a10+a40);
+  a39=(a39/a40);
+  a41=(a39*a31);
+  a41=(a38-a41);
+  a42=(a37*a41);
+  a30=(a30/a40);
+  a43=casadi_sq(a31);
+  a44=(a30*a43);
+  a42=(a42-a44);
+  a44=(a42*a35);
+  a45=(a35/a10);
+  a46=(a37/a10);
+  a47=(a10/a25);
+  a48=(a47*a27);
+  a49=(a11+a11);
+  a22=(a49*a22);
+  a22=(a22/a25);
+  a48=(a48-a22);
+  a22=(a46*a48);
+  a45=(a45-a22);
+  a45=(a41*a45);
+  a39=(a39/a40);
+  a35=(a35/a05);
+  a35=(a31*a35);
+  a35=(a48+a35);
+  a22=(a39*a35);
+  a22=(a31*a22);
+  a38=(a38/a32);
+  a50=(a38*a08);
+  a22=(a22-a50);
+  a22=(a37*a22);
+  a45=(a45+a22);
+  a30=(a30/a40);
+  a35=(a30*a35);
+  a35=(a43*a35);
+  a45=(a45+a35);
+  a35=(a29*a45);
+  a44=(a44+a35);
+  a26=(a26-a44);
+  if (res[0]!=0) res[0][17]=a26;
+  a48=(a42*a48);
+  a26=(a10*a45);
+  a48=(a48+a26);
+  a34=(a34+a33);
+  a34=(a34/a25);
+  a33=(a23*a11);
+  a33=(a33/a25);
+  a26=(a33/a25);
+  a44=(a26*a27);
+  a34=(a34+a44);
+  a34=(a06*a34);
+  a34=(a03*a34);
+  a34=(a34/a32);
+  a44=(a06*a33);
+  a44=(a44*a03);
+  a44=(a44/a32);
+  a44=(a44/a32);
+  a35=(a44*a08);
+  a34=(a34-a35);
+  a48=(a48-a34);
+  if (res[0]!=0) res[0][18]=a48;
+  a48=(a13/a25);
+  a34=(a09*a23);
+  a34=(a34/a25);
+  a35=(a34/a25);
+  a22=(a35*a27);
+  a22=(a48+a22);
+  a22=(a42*a22);
+  a45=(a34*a45);
+  a22=(a22+a45);
+  a20=(a20/a25);
+  a45=(a48/a25);
+  a27=(a45*a27);
+  a20=(a20+a27);
+  a20=(a20/a05);
+  a20=(a04*a20);
+  a20=(a03*a20);
+  a20=(a20/a32);
+  a48=(a48/a05);
+  a27=(a48*a04);
+  a27=(a27*a03);
+  a27=(a27/a32);
+  a27=(a27/a32);
+  a08=(a27*a08);
+  a20=(a20-a08);
+  a22=(a22-a20);
+  if (res[0]!=0) res[0][19]=a22;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a28=(a03*a28);
+  a28=(a28/a32);
+  a22=(a03/a05);
+  a22=(a22/a32);
+  a22=(a37*a22);
+  a20=(a29*a22);
+  a20=(a02+a20);
+  a28=(a28-a20);
+  if (res[0]!=0) res[0][24]=a28;
+  a28=(a10*a22);
+  a33=(a33/a05);
+  a33=(a03*a33);
+  a33=(a33/a32);
+  a28=(a28-a33);
+  if (res[0]!=0) res[0][25]=a28;
+  a22=(a34*a22);
+  a48=(a03*a48);
+  a48=(a48/a32);
+  a22=(a22-a48);
+  if (res[0]!=0) res[0][26]=a22;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a22=(CLIMB_R(1.)/a40);
+  a22=(a22/a05);
+  a22=(a31*a22);
+  a22=(a37*a22);
+  a40=(a43/a40);
+  a22=(a22+a40);
+  a40=(a29*a22);
+  if (res[0]!=0) res[0][31]=a40;
+  a40=(a10*a22);
+  a40=(a02-a40);
+  if (res[0]!=0) res[0][32]=a40;
+  a22=(a34*a22);
+  a22=(-a22);
+  if (res[0]!=0) res[0][33]=a22;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a16=CLIMB_F(cos)(a16);
+  a15=(a15*a16);
+  a18=(a18*a15);
+  a18=(a12*a18);
+  a19=(a19*a18);
+  a17=(a17*a15);
+  a14=(a14*a17);
+  a14=(a09*a14);
+  a19=(a19-a14);
+  a17=(a19/a25);
+  a19=(a09*a19);
+  a21=(a21*a15);
+  a12=(a12*a21);
+  a13=(a13*a12);
+  a21=(a09*a12);
+  a15=(a11*a21);
+  a13=(a13+a15);
+  a19=(a19-a13);
+  a07=(a07*a19);
+  a17=(a17-a07);
+  a07=(a06*a17);
+  a07=(a03*a07);
+  a07=(a07/a32);
+  a17=(a17/a05);
+  a23=(a23*a12);
+  a11=(a11*a18);
+  a23=(a23-a11);
+  a23=(a23/a25);
+  a36=(a36*a19);
+  a36=(a23-a36);
+  a11=(a31*a36);
+  a17=(a17+a11);
+  a24=(a24*a17);
+  a07=(a07-a24);
+  a24=(a42*a36);
+  a11=(a36/a10);
+  a49=(a49*a12);
+  a14=(a14+a49);
+  a14=(a14/a25);
+  a47=(a47*a19);
+  a14=(a14+a47);
+  a46=(a46*a14);
+  a11=(a11+a46);
+  a41=(a41*a11);
+  a36=(a36/a05);
+  a36=(a31*a36);
+  a36=(a36-a14);
+  a39=(a39*a36);
+  a31=(a31*a39);
+  a38=(a38*a17);
+  a31=(a31-a38);
+  a37=(a37*a31);
+  a41=(a41+a37);
+  a30=(a30*a36);
+  a43=(a43*a30);
+  a41=(a41+a43);
+  a29=(a29*a41);
+  a24=(a24+a29);
+  a07=(a07-a24);
+  if (res[0]!=0) res[0][45]=a07;
+  a10=(a10*a41);
+  a14=(a42*a14);
+  a10=(a10-a14);
+  a26=(a26*a19);
+  a23=(a23-a26);
+  a06=(a06*a23);
+  a06=(a03*a06);
+  a06=(a06/a32);
+  a44=(a44*a17);
+  a06=(a06-a44);
+  a10=(a10-a06);
+  if (res[0]!=0) res[0][46]=a10;
+  a34=(a34*a41);
+  a09=(a09*a18);
+  a09=(a09/a25);
+  a35=(a35*a19);
+  a09=(a09+a35);
+  a42=(a42*a09);
+  a34=(a34-a42);
+  a21=(a21/a25);
+  a45=(a45*a19);
+  a21=(a21-a45);
+  a21=(a21/a05);
+  a04=(a04*a21);
+  a03=(a03*a04);
+  a03=(a03/a32);
+  a27=(a27*a17);
+  a03=(a03-a27);
+  a34=(a34-a03);
+  if (res[0]!=0) res[0][47]=a34;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f117(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_r_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_r_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_stick_r_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_r_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_r_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_r_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_r_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f118(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_stick_r_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0][3];
+  a02=arg[1][11];
+  a03=(a01/a02);
+  a04=arg[1][0];
+  a05=arg[1][1];
+  a06=(a04+a05);
+  a07=arg[1][5];
+  a08=arg[1][6];
+  a07=(a07+a08);
+  a08=arg[1][3];
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a07=(a07+a09);
+  a09=arg[1][4];
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a07=(a07+a10);
+  a10=arg[1][2];
+  a11=casadi_sq(a10);
+  a11=(a11*a05);
+  a07=(a07+a11);
+  a11=-CLIMB_R(2.);
+  a11=(a11*a09);
+  a11=(a11*a10);
+  a11=(a11*a05);
+  a12=arg[1][10];
+  a13=arg[0][6];
+  a14=CLIMB_F(sin)(a13);
+  a12=(a12*a14);
+  a14=CLIMB_F(cos)(a12);
+  a11=(a11*a14);
+  a07=(a07+a11);
+  a07=(a06*a07);
+  a08=(a08*a04);
+  a04=CLIMB_F(sin)(a00);
+  a11=(a08*a04);
+  a09=(a09*a05);
+  a15=(a04*a14);
+  a00=CLIMB_F(cos)(a00);
+  a12=CLIMB_F(sin)(a12);
+  a16=(a00*a12);
+  a15=(a15+a16);
+  a15=(a09*a15);
+  a11=(a11-a15);
+  a10=(a10*a05);
+  a05=(a10*a04);
+  a11=(a11+a05);
+  a05=casadi_sq(a11);
+  a05=(a07-a05);
+  a15=(a06*a05);
+  a08=(a08*a00);
+  a14=(a00*a14);
+  a04=(a04*a12);
+  a14=(a14-a04);
+  a09=(a09*a14);
+  a08=(a08-a09);
+  a10=(a10*a00);
+  a08=(a08+a10);
+  a10=(a06*a08);
+  a00=(a08*a10);
+  a15=(a15-a00);
+  a05=(a05/a15);
+  a00=(a03*a05);
+  a09=CLIMB_R(1.);
+  a14=arg[1][12];
+  a09=(a09+a14);
+  a00=(a00*a09);
+  a05=(a05/a02);
+  a14=(a08*a11);
+  a14=(a14/a15);
+  a04=arg[0][4];
+  a12=casadi_sign(a04);
+  a16=(a14*a12);
+  a05=(a05+a16);
+  a00=(a00/a05);
+  a16=casadi_sq(a08);
+  a07=(a07-a16);
+  a07=(a07/a15);
+  a16=(a14/a07);
+  a17=(a03*a09);
+  a17=(a17/a05);
+  a18=(a04/a02);
+  a19=(a14/a02);
+  a19=(a19*a12);
+  a19=(a07+a19);
+  a18=(a18/a19);
+  a18=(a18*a12);
+  a17=(a17-a18);
+  a16=(a16*a17);
+  a19=(a04/a19);
+  a12=casadi_sq(a12);
+  a19=(a19*a12);
+  a16=(a16-a19);
+  a14=(a14*a16);
+  a14=(a01+a14);
+  a00=(a00-a14);
+  if (res[0]!=0) res[0][3]=a00;
+  a07=(a07*a16);
+  a04=(a04+a07);
+  a08=(a11*a08);
+  a08=(a08/a15);
+  a03=(a03*a08);
+  a03=(a03*a09);
+  a03=(a03/a05);
+  a04=(a04-a03);
+  if (res[0]!=0) res[0][4]=a04;
+  a06=(a06*a11);
+  a06=(a06/a15);
+  a06=(a06*a16);
+  a16=arg[0][5];
+  a06=(a06-a16);
+  a10=(a10/a15);
+  a10=(a10/a02);
+  a10=(a10*a01);
+  a10=(a10*a09);
+  a10=(a10/a05);
+  a06=(a06-a10);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=CLIMB_R(3.1415926535897931e+00);
+  a06=(a06+a13);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f119(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_r_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_r_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_stick_r_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_r_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_r_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_r_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_r_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[1][12];
+  a03=(a02+a03);
+  a04=arg[0][3];
+  a05=arg[1][11];
+  a06=(a04/a05);
+  a07=arg[1][0];
+  a08=arg[1][1];
+  a09=(a07+a08);
+  a10=arg[1][5];
+  a11=arg[1][6];
+  a10=(a10+a11);
+  a11=arg[1][3];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a10=(a10+a12);
+  a12=arg[1][4];
+  a13=casadi_sq(a12);
+  a13=(a13*a08);
+  a10=(a10+a13);
+  a13=arg[1][2];
+  a14=casadi_sq(a13);
+  a14=(a14*a08);
+  a10=(a10+a14);
+  a14=-CLIMB_R(2.);
+  a14=(a14*a12);
+  a14=(a14*a13);
+  a14=(a14*a08);
+  a15=arg[1][10];
+  a16=arg[0][6];
+  a17=CLIMB_F(sin)(a16);
+  a17=(a15*a17);
+  a18=CLIMB_F(cos)(a17);
+  a19=(a14*a18);
+  a10=(a10+a19);
+  a10=(a09*a10);
+  a11=(a11*a07);
+  a07=arg[0][2];
+  a19=CLIMB_F(sin)(a07);
+  a20=(a11*a19);
+  a12=(a12*a08);
+  a21=(a19*a18);
+  a07=CLIMB_F(cos)(a07);
+  a17=CLIMB_F(sin)(a17);
+  a22=(a07*a17);
+  a21=(a21+a22);
+  a22=(a12*a21);
+  a23=(a20-a22);
+  a13=(a13*a08);
+  a08=(a13*a19);
+  a23=(a23+a08);
+  a24=casadi_sq(a23);
+  a24=(a10-a24);
+  a25=(a09*a24);
+  a11=(a11*a07);
+  a18=(a07*a18);
+  a19=(a19*a17);
+  a18=(a18-a19);
+  a19=(a12*a18);
+  a11=(a11-a19);
+  a13=(a13*a07);
+  a11=(a11+a13);
+  a13=(a09*a11);
+  a07=(a11*a13);
+  a25=(a25-a07);
+  a24=(a24/a25);
+  a07=(a24/a25);
+  a19=(a23+a23);
+  a26=(a19*a11);
+  a27=(a09*a26);
+  a22=(a22-a20);
+  a22=(a22-a08);
+  a08=(a13*a22);
+  a20=(a09*a22);
+  a28=(a11*a20);
+  a08=(a08+a28);
+  a27=(a27+a08);
+  a08=(a07*a27);
+  a26=(a26/a25);
+  a08=(a08-a26);
+  a26=(a06*a08);
+  a26=(a03*a26);
+  a28=(a24/a05);
+  a29=(a11*a23);
+  a29=(a29/a25);
+  a30=arg[0][4];
+  a31=casadi_sign(a30);
+  a32=(a29*a31);
+  a32=(a28+a32);
+  a26=(a26/a32);
+  a24=(a06*a24);
+  a24=(a24*a03);
+  a24=(a24/a32);
+  a24=(a24/a32);
+  a08=(a08/a05);
+  a33=(a23*a22);
+  a34=casadi_sq(a11);
+  a35=(a33+a34);
+  a35=(a35/a25);
+  a36=(a29/a25);
+  a37=(a36*a27);
+  a35=(a35+a37);
+  a37=(a31*a35);
+  a08=(a08+a37);
+  a37=(a24*a08);
+  a26=(a26-a37);
+  a10=(a10-a34);
+  a10=(a10/a25);
+  a37=(a29/a10);
+  a38=(a06*a03);
+  a38=(a38/a32);
+  a39=(a30/a05);
+  a40=(a29/a05);
+  a40=(a40*a31);
+  a40=(a10+a40);
+  a39=(a39/a40);
+  a41=(a39*a31);
+  a41=(a38-a41);
+  a42=(a37*a41);
+  a30=(a30/a40);
+  a43=casadi_sq(a31);
+  a44=(a30*a43);
+  a42=(a42-a44);
+  a44=(a42*a35);
+  a45=(a35/a10);
+  a46=(a37/a10);
+  a47=(a10/a25);
+  a48=(a47*a27);
+  a49=(a11+a11);
+  a22=(a49*a22);
+  a22=(a22/a25);
+  a48=(a48-a22);
+  a22=(a46*a48);
+  a45=(a45-a22);
+  a45=(a41*a45);
+  a39=(a39/a40);
+  a35=(a35/a05);
+  a35=(a31*a35);
+  a35=(a48+a35);
+  a22=(a39*a35);
+  a22=(a31*a22);
+  a38=(a38/a32);
+  a50=(a38*a08);
+  a22=(a22-a50);
+  a22=(a37*a22);
+  a45=(a45+a22);
+  a30=(a30/a40);
+  a35=(a30*a35);
+  a35=(a43*a35);
+  a45=(a45+a35);
+  a35=(a29*a45);
+  a44=(a44+a35);
+  a26=(a26-a44);
+  if (res[0]!=0) res[0][17]=a26;
+  a48=(a42*a48);
+  a26=(a10*a45);
+  a48=(a48+a26);
+  a34=(a34+a33);
+  a34=(a34/a25);
+  a33=(a23*a11);
+  a33=(a33/a25);
+  a26=(a33/a25);
+  a44=(a26*a27);
+  a34=(a34+a44);
+  a34=(a06*a34);
+  a34=(a03*a34);
+  a34=(a34/a32);
+  a44=(a06*a33);
+  a44=(a44*a03);
+  a44=(a44/a32);
+  a44=(a44/a32);
+  a35=(a44*a08);
+  a34=(a34-a35);
+  a48=(a48-a34);
+  if (res[0]!=0) res[0][18]=a48;
+  a48=(a13/a25);
+  a34=(a09*a23);
+  a34=(a34/a25);
+  a35=(a34/a25);
+  a22=(a35*a27);
+  a22=(a48+a22);
+  a22=(a42*a22);
+  a45=(a34*a45);
+  a22=(a22+a45);
+  a20=(a20/a25);
+  a45=(a48/a25);
+  a27=(a45*a27);
+  a20=(a20+a27);
+  a20=(a20/a05);
+  a20=(a04*a20);
+  a20=(a03*a20);
+  a20=(a20/a32);
+  a48=(a48/a05);
+  a27=(a48*a04);
+  a27=(a27*a03);
+  a27=(a27/a32);
+  a27=(a27/a32);
+  a08=(a27*a08);
+  a20=(a20-a08);
+  a22=(a22-a20);
+  if (res[0]!=0) res[0][19]=a22;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a28=(a03*a28);
+  a28=(a28/a32);
+  a22=(a03/a05);
+  a22=(a22/a32);
+  a22=(a37*a22);
+  a20=(a29*a22);
+  a20=(a02+a20);
+  a28=(a28-a20);
+  if (res[0]!=0) res[0][24]=a28;
+  a28=(a10*a22);
+  a33=(a33/a05);
+  a33=(a03*a33);
+  a33=(a33/a32);
+  a28=(a28-a33);
+  if (res[0]!=0) res[0][25]=a28;
+  a22=(a34*a22);
+  a48=(a03*a48);
+  a48=(a48/a32);
+  a22=(a22-a48);
+  if (res[0]!=0) res[0][26]=a22;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a22=(CLIMB_R(1.)/a40);
+  a22=(a22/a05);
+  a22=(a31*a22);
+  a22=(a37*a22);
+  a40=(a43/a40);
+  a22=(a22+a40);
+  a40=(a29*a22);
+  if (res[0]!=0) res[0][31]=a40;
+  a40=(a10*a22);
+  a40=(a02-a40);
+  if (res[0]!=0) res[0][32]=a40;
+  a22=(a34*a22);
+  a22=(-a22);
+  if (res[0]!=0) res[0][33]=a22;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a16=CLIMB_F(cos)(a16);
+  a15=(a15*a16);
+  a18=(a18*a15);
+  a18=(a12*a18);
+  a19=(a19*a18);
+  a17=(a17*a15);
+  a14=(a14*a17);
+  a14=(a09*a14);
+  a19=(a19-a14);
+  a17=(a19/a25);
+  a19=(a09*a19);
+  a21=(a21*a15);
+  a12=(a12*a21);
+  a13=(a13*a12);
+  a21=(a09*a12);
+  a15=(a11*a21);
+  a13=(a13+a15);
+  a19=(a19-a13);
+  a07=(a07*a19);
+  a17=(a17-a07);
+  a07=(a06*a17);
+  a07=(a03*a07);
+  a07=(a07/a32);
+  a17=(a17/a05);
+  a23=(a23*a12);
+  a11=(a11*a18);
+  a23=(a23-a11);
+  a23=(a23/a25);
+  a36=(a36*a19);
+  a36=(a23-a36);
+  a11=(a31*a36);
+  a17=(a17+a11);
+  a24=(a24*a17);
+  a07=(a07-a24);
+  a24=(a42*a36);
+  a11=(a36/a10);
+  a49=(a49*a12);
+  a14=(a14+a49);
+  a14=(a14/a25);
+  a47=(a47*a19);
+  a14=(a14+a47);
+  a46=(a46*a14);
+  a11=(a11+a46);
+  a41=(a41*a11);
+  a36=(a36/a05);
+  a36=(a31*a36);
+  a36=(a36-a14);
+  a39=(a39*a36);
+  a31=(a31*a39);
+  a38=(a38*a17);
+  a31=(a31-a38);
+  a37=(a37*a31);
+  a41=(a41+a37);
+  a30=(a30*a36);
+  a43=(a43*a30);
+  a41=(a41+a43);
+  a29=(a29*a41);
+  a24=(a24+a29);
+  a07=(a07-a24);
+  if (res[0]!=0) res[0][45]=a07;
+  a10=(a10*a41);
+  a14=(a42*a14);
+  a10=(a10-a14);
+  a26=(a26*a19);
+  a23=(a23-a26);
+  a06=(a06*a23);
+  a06=(a03*a06);
+  a06=(a06/a32);
+  a44=(a44*a17);
+  a06=(a06-a44);
+  a10=(a10-a06);
+  if (res[0]!=0) res[0][46]=a10;
+  a34=(a34*a41);
+  a09=(a09*a18);
+  a09=(a09/a25);
+  a35=(a35*a19);
+  a09=(a09+a35);
+  a42=(a42*a09);
+  a34=(a34-a42);
+  a21=(a21/a25);
+  a45=(a45*a19);
+  a21=(a21-a45);
+  a21=(a21/a05);
+  a04=(a04*a21);
+  a03=(a03*a04);
+  a03=(a03/a32);
+  a27=(a27*a17);
+  a03=(a03-a27);
+  a34=(a34-a03);
+  if (res[0]!=0) res[0][47]=a34;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f120(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f121(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  a01=arg[1][5];
+  a02=arg[0][5];
+  a03=(a01*a02);
+  a04=arg[1][6];
+  a05=(a04*a02);
+  a03=(a03+a05);
+  a05=arg[1][3];
+  a06=casadi_sq(a05);
+  a07=arg[1][0];
+  a06=(a06*a07);
+  a08=(a06*a02);
+  a03=(a03+a08);
+  a08=arg[1][4];
+  a09=casadi_sq(a08);
+  a10=arg[1][1];
+  a09=(a09*a10);
+  a11=(a09*a02);
+  a03=(a03+a11);
+  a11=arg[1][2];
+  a12=casadi_sq(a11);
+  a12=(a12*a10);
+  a13=(a12*a02);
+  a03=(a03+a13);
+  a05=(a05*a07);
+  a07=arg[0][3];
+  a13=(a05*a07);
+  a14=CLIMB_F(cos)(a00);
+  a13=(a13*a14);
+  a03=(a03+a13);
+  a13=arg[0][4];
+  a05=(a05*a13);
+  a00=CLIMB_F(sin)(a00);
+  a05=(a05*a00);
+  a03=(a03+a05);
+  a05=(a08*a10);
+  a15=(a05*a07);
+  a16=arg[1][10];
+  a17=arg[0][6];
+  a18=CLIMB_F(sin)(a17);
+  a16=(a16*a18);
+  a18=CLIMB_F(cos)(a16);
+  a19=(a14*a18);
+  a16=CLIMB_F(sin)(a16);
+  a20=(a00*a16);
+  a19=(a19-a20);
+  a15=(a15*a19);
+  a03=(a03-a15);
+  a05=(a05*a13);
+  a15=(a00*a18);
+  a16=(a14*a16);
+  a15=(a15+a16);
+  a05=(a05*a15);
+  a03=(a03-a05);
+  a05=(a11*a10);
+  a07=(a05*a07);
+  a07=(a07*a14);
+  a03=(a03+a07);
+  a05=(a05*a13);
+  a05=(a05*a00);
+  a03=(a03+a05);
+  a05=-CLIMB_R(2.);
+  a05=(a05*a08);
+  a05=(a05*a11);
+  a05=(a05*a10);
+  a02=(a05*a02);
+  a02=(a02*a18);
+  a03=(a03+a02);
+  a01=(a01+a04);
+  a01=(a01+a06);
+  a01=(a01+a09);
+  a01=(a01+a12);
+  a05=(a05*a18);
+  a01=(a01+a05);
+  a03=(a03/a01);
+  a03=(-a03);
+  if (res[0]!=0) res[0][5]=a03;
+  a03=CLIMB_R(3.1415926535897931e+00);
+  a03=(a03+a17);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f122(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  if (res[0]!=0) res[0][17]=a01;
+  if (res[0]!=0) res[0][18]=a01;
+  a00=arg[0][2];
+  a03=CLIMB_F(cos)(a00);
+  a04=arg[1][10];
+  a05=arg[0][6];
+  a06=CLIMB_F(sin)(a05);
+  a06=(a04*a06);
+  a07=CLIMB_F(cos)(a06);
+  a08=(a03*a07);
+  a00=CLIMB_F(sin)(a00);
+  a06=CLIMB_F(sin)(a06);
+  a09=(a00*a06);
+  a08=(a08-a09);
+  a09=arg[1][4];
+  a10=arg[1][1];
+  a11=(a09*a10);
+  a12=arg[0][4];
+  a13=(a11*a12);
+  a14=arg[1][5];
+  a15=arg[1][6];
+  a16=(a14+a15);
+  a17=arg[1][3];
+  a18=casadi_sq(a17);
+  a19=arg[1][0];
+  a18=(a18*a19);
+  a16=(a16+a18);
+  a20=casadi_sq(a09);
+  a20=(a20*a10);
+  a16=(a16+a20);
+  a21=arg[1][2];
+  a22=casadi_sq(a21);
+  a22=(a22*a10);
+  a16=(a16+a22);
+  a23=-CLIMB_R(2.);
+  a23=(a23*a09);
+  a23=(a23*a21);
+  a23=(a23*a10);
+  a09=(a23*a07);
+  a16=(a16+a09);
+  a09=(a13/a16);
+  a09=(a08*a09);
+  a24=(a00*a07);
+  a25=(a03*a06);
+  a24=(a24+a25);
+  a25=arg[0][3];
+  a26=(a11*a25);
+  a27=(a26/a16);
+  a27=(a24*a27);
+  a09=(a09-a27);
+  a21=(a21*a10);
+  a10=(a21*a12);
+  a27=(a10/a16);
+  a17=(a17*a19);
+  a12=(a17*a12);
+  a19=(a12/a16);
+  a27=(a27+a19);
+  a27=(a03*a27);
+  a27=(a09-a27);
+  a19=(a21*a25);
+  a28=(a19/a16);
+  a25=(a17*a25);
+  a29=(a25/a16);
+  a28=(a28+a29);
+  a28=(a00*a28);
+  a27=(a27+a28);
+  if (res[0]!=0) res[0][19]=a27;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  if (res[0]!=0) res[0][24]=a01;
+  if (res[0]!=0) res[0][25]=a01;
+  a27=(a08/a16);
+  a27=(a11*a27);
+  a28=(a03/a16);
+  a29=(a21*a28);
+  a27=(a27-a29);
+  a28=(a17*a28);
+  a27=(a27-a28);
+  if (res[0]!=0) res[0][26]=a27;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  if (res[0]!=0) res[0][31]=a01;
+  if (res[0]!=0) res[0][32]=a01;
+  a27=(a24/a16);
+  a11=(a11*a27);
+  a27=(a00/a16);
+  a21=(a21*a27);
+  a11=(a11-a21);
+  a17=(a17*a27);
+  a11=(a11-a17);
+  if (res[0]!=0) res[0][33]=a11;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  a11=(a07/a16);
+  a11=(a23*a11);
+  a17=(a22/a16);
+  a11=(a11+a17);
+  a17=(a20/a16);
+  a11=(a11+a17);
+  a17=(a18/a16);
+  a11=(a11+a17);
+  a17=(a15/a16);
+  a11=(a11+a17);
+  a17=(a14/a16);
+  a11=(a11+a17);
+  a11=(-a11);
+  if (res[0]!=0) res[0][40]=a11;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  if (res[0]!=0) res[0][45]=a01;
+  if (res[0]!=0) res[0][46]=a01;
+  a05=CLIMB_F(cos)(a05);
+  a01=arg[0][5];
+  a14=(a14*a01);
+  a15=(a15*a01);
+  a14=(a14+a15);
+  a18=(a18*a01);
+  a14=(a14+a18);
+  a20=(a20*a01);
+  a14=(a14+a20);
+  a22=(a22*a01);
+  a14=(a14+a22);
+  a25=(a25*a03);
+  a14=(a14+a25);
+  a12=(a12*a00);
+  a14=(a14+a12);
+  a26=(a26*a08);
+  a14=(a14-a26);
+  a13=(a13*a24);
+  a14=(a14-a13);
+  a19=(a19*a03);
+  a14=(a14+a19);
+  a10=(a10*a00);
+  a14=(a14+a10);
+  a01=(a23*a01);
+  a07=(a01*a07);
+  a14=(a14+a07);
+  a14=(a14/a16);
+  a14=(a14/a16);
+  a23=(a23*a14);
+  a01=(a01/a16);
+  a23=(a23-a01);
+  a06=(a06*a23);
+  a09=(a09-a06);
+  a04=(a04*a09);
+  a05=(a05*a04);
+  if (res[0]!=0) res[0][47]=a05;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f123(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_pulls_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -16273,7 +32218,7 @@ static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f59(arg, res, iw, w, mem);
+  return casadi_f124(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac_alloc_mem(void) {
@@ -16338,7 +32283,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_pulls_jac_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_pulls_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -16359,8 +32304,114 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_jac_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_e_guard_impact_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_impact_pulls_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f125(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_pulls_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_pulls_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_pulls_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_pulls_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_pulls_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_pulls_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_pulls_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_pulls_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_pulls_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_pulls_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_pulls_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_pulls_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -16379,7 +32430,7 @@ static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f60(arg, res, iw, w, mem);
+  return casadi_f126(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac_alloc_mem(void) {
@@ -16444,7 +32495,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_neg_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -16465,8 +32516,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_e_reset_impact_slip_neg:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact_slip_neg:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16700,7 +32751,7 @@ static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f61(arg, res, iw, w, mem);
+  return casadi_f127(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_alloc_mem(void) {
@@ -16786,8 +32837,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_reset_impact_slip_neg_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact_slip_neg_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17741,7 +33792,7 @@ static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f62(arg, res, iw, w, mem);
+  return casadi_f128(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac_alloc_mem(void) {
@@ -17827,8 +33878,3004 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_e_guard_impact_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_impact_slip_neg_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f129(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_slip_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_neg_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=CLIMB_R(1.);
+  a05=casadi_sq(a03);
+  a04=(a04+a05);
+  a05=arg[1][3];
+  a06=(a05*a01);
+  a07=CLIMB_F(cos)(a00);
+  a08=(a06*a07);
+  a09=arg[1][4];
+  a10=(a09*a02);
+  a11=arg[1][10];
+  a12=arg[0][6];
+  a13=CLIMB_F(sin)(a12);
+  a11=(a11*a13);
+  a13=CLIMB_F(cos)(a11);
+  a14=(a07*a13);
+  a00=CLIMB_F(sin)(a00);
+  a11=CLIMB_F(sin)(a11);
+  a15=(a00*a11);
+  a14=(a14-a15);
+  a14=(a10*a14);
+  a08=(a08-a14);
+  a14=arg[1][2];
+  a15=(a14*a02);
+  a16=(a15*a07);
+  a08=(a08+a16);
+  a16=casadi_sq(a08);
+  a04=(a04+a16);
+  a04=CLIMB_F(sqrt)(a04);
+  a16=(a03/a04);
+  a17=arg[0][5];
+  a18=(a17*a08);
+  a19=arg[0][3];
+  a20=(a19*a03);
+  a18=(a18+a20);
+  a20=(a16*a18);
+  a21=(a08/a04);
+  a22=arg[1][5];
+  a23=arg[1][6];
+  a22=(a22+a23);
+  a05=casadi_sq(a05);
+  a05=(a05*a01);
+  a22=(a22+a05);
+  a05=casadi_sq(a09);
+  a05=(a05*a02);
+  a22=(a22+a05);
+  a05=casadi_sq(a14);
+  a05=(a05*a02);
+  a22=(a22+a05);
+  a05=-CLIMB_R(2.);
+  a05=(a05*a09);
+  a05=(a05*a14);
+  a05=(a05*a02);
+  a05=(a05*a13);
+  a22=(a22+a05);
+  a05=(a17*a22);
+  a19=(a19*a08);
+  a05=(a05+a19);
+  a19=arg[0][4];
+  a06=(a06*a00);
+  a13=(a00*a13);
+  a07=(a07*a11);
+  a13=(a13+a07);
+  a10=(a10*a13);
+  a06=(a06-a10);
+  a15=(a15*a00);
+  a06=(a06+a15);
+  a15=(a19*a06);
+  a05=(a05+a15);
+  a15=(a21*a05);
+  a20=(a20+a15);
+  a15=(a08*a16);
+  a00=(a22*a21);
+  a15=(a15+a00);
+  a00=(a15*a16);
+  a08=(a08-a00);
+  a00=-CLIMB_R(1.);
+  a10=casadi_sq(a16);
+  a10=(a00+a10);
+  a00=(a00/a04);
+  a13=(a16*a00);
+  a07=casadi_sq(a13);
+  a11=casadi_sq(a10);
+  a07=(a07+a11);
+  a11=arg[1][11];
+  a02=casadi_sq(a11);
+  a07=(a07+a02);
+  a02=(a16*a21);
+  a14=casadi_sq(a02);
+  a07=(a07+a14);
+  a07=CLIMB_F(sqrt)(a07);
+  a10=(a10/a07);
+  a14=(a08*a10);
+  a09=(a15*a00);
+  a13=(a13/a07);
+  a01=(a09*a13);
+  a14=(a14-a01);
+  a11=(a11/a07);
+  a01=(a06*a11);
+  a14=(a14+a01);
+  a01=(a15*a21);
+  a22=(a22-a01);
+  a02=(a02/a07);
+  a01=(a22*a02);
+  a14=(a14+a01);
+  a01=(a14*a10);
+  a08=(a08-a01);
+  a01=(a14*a13);
+  a09=(a09+a01);
+  a01=(a06*a21);
+  a00=(a01*a00);
+  a23=(a03*a11);
+  a24=(a00*a13);
+  a25=(a01*a16);
+  a26=(a25*a10);
+  a24=(a24+a26);
+  a23=(a23-a24);
+  a21=(a01*a21);
+  a21=(a06-a21);
+  a24=(a21*a02);
+  a23=(a23+a24);
+  a13=(a23*a13);
+  a00=(a00+a13);
+  a13=casadi_sq(a00);
+  a24=(a23*a10);
+  a25=(a25+a24);
+  a24=casadi_sq(a25);
+  a13=(a13+a24);
+  a24=(a23*a11);
+  a24=(a03-a24);
+  a26=casadi_sq(a24);
+  a13=(a13+a26);
+  a26=(a23*a02);
+  a21=(a21-a26);
+  a26=casadi_sq(a21);
+  a13=(a13+a26);
+  a13=CLIMB_F(sqrt)(a13);
+  a00=(a00/a13);
+  a26=(a09*a00);
+  a25=(a25/a13);
+  a27=(a08*a25);
+  a26=(a26-a27);
+  a27=(a14*a11);
+  a27=(a06-a27);
+  a24=(a24/a13);
+  a28=(a27*a24);
+  a26=(a26+a28);
+  a28=(a14*a02);
+  a22=(a22-a28);
+  a21=(a21/a13);
+  a28=(a22*a21);
+  a26=(a26+a28);
+  a28=(a26*a25);
+  a08=(a08+a28);
+  a00=(a26*a00);
+  a00=(a00-a09);
+  a00=casadi_sq(a00);
+  a09=casadi_sq(a08);
+  a00=(a00+a09);
+  a09=(a26*a24);
+  a27=(a27-a09);
+  a09=casadi_sq(a27);
+  a00=(a00+a09);
+  a09=(a26*a21);
+  a22=(a22-a09);
+  a09=casadi_sq(a22);
+  a00=(a00+a09);
+  a00=CLIMB_F(sqrt)(a00);
+  a08=(a08/a00);
+  a08=(a08*a18);
+  a27=(a27/a00);
+  a17=(a17*a06);
+  a19=(a19*a03);
+  a17=(a17+a19);
+  a27=(a27*a17);
+  a08=(a08+a27);
+  a22=(a22/a00);
+  a22=(a22*a05);
+  a08=(a08+a22);
+  a08=(a08/a00);
+  a15=(a15*a08);
+  a20=(a20-a15);
+  a24=(a24*a17);
+  a25=(a25*a18);
+  a24=(a24-a25);
+  a21=(a21*a05);
+  a24=(a24+a21);
+  a26=(a26*a08);
+  a24=(a24-a26);
+  a24=(a24/a13);
+  a01=(a01*a24);
+  a20=(a20-a01);
+  a10=(a10*a18);
+  a11=(a11*a17);
+  a10=(a10+a11);
+  a02=(a02*a05);
+  a10=(a10+a02);
+  a14=(a14*a08);
+  a10=(a10-a14);
+  a23=(a23*a24);
+  a10=(a10-a23);
+  a10=(a10/a07);
+  a16=(a16*a10);
+  a20=(a20+a16);
+  a20=(a20/a04);
+  a20=(-a20);
+  if (res[0]!=0) res[0][3]=a20;
+  if (res[0]!=0) res[0][4]=a24;
+  a08=(-a08);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=CLIMB_R(3.1415926535897931e+00);
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f130(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_neg_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_neg_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  casadi_real a108;
+  a000=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a000;
+  a001=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a001;
+  if (res[0]!=0) res[0][2]=a001;
+  if (res[0]!=0) res[0][3]=a001;
+  if (res[0]!=0) res[0][4]=a001;
+  if (res[0]!=0) res[0][5]=a001;
+  if (res[0]!=0) res[0][6]=a001;
+  if (res[0]!=0) res[0][7]=a001;
+  a002=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a002;
+  if (res[0]!=0) res[0][9]=a001;
+  if (res[0]!=0) res[0][10]=a001;
+  if (res[0]!=0) res[0][11]=a001;
+  if (res[0]!=0) res[0][12]=a001;
+  if (res[0]!=0) res[0][13]=a001;
+  if (res[0]!=0) res[0][14]=a001;
+  if (res[0]!=0) res[0][15]=a001;
+  if (res[0]!=0) res[0][16]=a000;
+  a003=arg[1][0];
+  a004=arg[1][1];
+  a005=(a003+a004);
+  a006=casadi_sq(a005);
+  a006=(a002+a006);
+  a007=arg[1][3];
+  a008=(a007*a003);
+  a009=arg[0][2];
+  a010=CLIMB_F(cos)(a009);
+  a011=(a008*a010);
+  a012=arg[1][4];
+  a013=(a012*a004);
+  a014=arg[1][10];
+  a015=arg[0][6];
+  a016=CLIMB_F(sin)(a015);
+  a016=(a014*a016);
+  a017=CLIMB_F(cos)(a016);
+  a018=(a010*a017);
+  a009=CLIMB_F(sin)(a009);
+  a016=CLIMB_F(sin)(a016);
+  a019=(a009*a016);
+  a018=(a018-a019);
+  a019=(a013*a018);
+  a011=(a011-a019);
+  a019=arg[1][2];
+  a020=(a019*a004);
+  a021=(a020*a010);
+  a011=(a011+a021);
+  a021=casadi_sq(a011);
+  a006=(a006+a021);
+  a006=CLIMB_F(sqrt)(a006);
+  a021=(a005/a006);
+  a022=arg[0][5];
+  a023=(a009*a017);
+  a010=(a010*a016);
+  a023=(a023+a010);
+  a010=(a013*a023);
+  a008=(a008*a009);
+  a024=(a010-a008);
+  a020=(a020*a009);
+  a024=(a024-a020);
+  a009=(a022*a024);
+  a025=(a021*a009);
+  a026=(a022*a011);
+  a027=arg[0][3];
+  a028=(a027*a005);
+  a028=(a026+a028);
+  a029=(a021/a006);
+  a030=(a011+a011);
+  a031=(a030*a024);
+  a032=(a006+a006);
+  a031=(a031/a032);
+  a033=(a029*a031);
+  a034=(a028*a033);
+  a025=(a025-a034);
+  a034=arg[1][5];
+  a035=arg[1][6];
+  a034=(a034+a035);
+  a007=casadi_sq(a007);
+  a007=(a007*a003);
+  a034=(a034+a007);
+  a007=casadi_sq(a012);
+  a007=(a007*a004);
+  a034=(a034+a007);
+  a007=casadi_sq(a019);
+  a007=(a007*a004);
+  a034=(a034+a007);
+  a007=-CLIMB_R(2.);
+  a007=(a007*a012);
+  a007=(a007*a019);
+  a007=(a007*a004);
+  a017=(a007*a017);
+  a034=(a034+a017);
+  a017=(a022*a034);
+  a004=(a027*a011);
+  a017=(a017+a004);
+  a004=arg[0][4];
+  a008=(a008-a010);
+  a008=(a008+a020);
+  a020=(a004*a008);
+  a017=(a017+a020);
+  a020=(a024/a006);
+  a010=(a011/a006);
+  a019=(a010/a006);
+  a012=(a019*a031);
+  a020=(a020-a012);
+  a012=(a017*a020);
+  a003=(a027*a024);
+  a035=(a004*a011);
+  a003=(a003+a035);
+  a035=(a010*a003);
+  a012=(a012+a035);
+  a025=(a025+a012);
+  a012=(a011*a021);
+  a035=(a034*a010);
+  a012=(a012+a035);
+  a035=(a012*a021);
+  a035=(a011-a035);
+  a036=casadi_sq(a021);
+  a036=(a000+a036);
+  a000=(a000/a006);
+  a037=(a021*a000);
+  a038=casadi_sq(a037);
+  a039=casadi_sq(a036);
+  a038=(a038+a039);
+  a039=arg[1][11];
+  a040=casadi_sq(a039);
+  a038=(a038+a040);
+  a040=(a021*a010);
+  a041=casadi_sq(a040);
+  a038=(a038+a041);
+  a038=CLIMB_F(sqrt)(a038);
+  a041=(a036/a038);
+  a042=(a035*a041);
+  a043=(a012*a000);
+  a044=(a037/a038);
+  a045=(a043*a044);
+  a042=(a042-a045);
+  a039=(a039/a038);
+  a045=(a008*a039);
+  a042=(a042+a045);
+  a045=(a012*a010);
+  a045=(a034-a045);
+  a046=(a040/a038);
+  a047=(a045*a046);
+  a042=(a042+a047);
+  a047=(a042*a041);
+  a047=(a035-a047);
+  a048=(a042*a044);
+  a048=(a043+a048);
+  a049=(a008*a010);
+  a050=(a049*a000);
+  a051=(a005*a039);
+  a052=(a050*a044);
+  a053=(a049*a021);
+  a054=(a053*a041);
+  a052=(a052+a054);
+  a051=(a051-a052);
+  a052=(a049*a010);
+  a052=(a008-a052);
+  a054=(a052*a046);
+  a051=(a051+a054);
+  a054=(a051*a044);
+  a054=(a050+a054);
+  a055=casadi_sq(a054);
+  a056=(a051*a041);
+  a056=(a053+a056);
+  a057=casadi_sq(a056);
+  a055=(a055+a057);
+  a057=(a051*a039);
+  a057=(a005-a057);
+  a058=casadi_sq(a057);
+  a055=(a055+a058);
+  a058=(a051*a046);
+  a058=(a052-a058);
+  a059=casadi_sq(a058);
+  a055=(a055+a059);
+  a055=CLIMB_F(sqrt)(a055);
+  a059=(a054/a055);
+  a060=(a048*a059);
+  a061=(a056/a055);
+  a062=(a047*a061);
+  a060=(a060-a062);
+  a062=(a042*a039);
+  a062=(a008-a062);
+  a063=(a057/a055);
+  a064=(a062*a063);
+  a060=(a060+a064);
+  a064=(a042*a046);
+  a064=(a045-a064);
+  a065=(a058/a055);
+  a066=(a064*a065);
+  a060=(a060+a066);
+  a066=(a060*a061);
+  a066=(a047+a066);
+  a067=(a060*a059);
+  a067=(a067-a048);
+  a068=casadi_sq(a067);
+  a069=casadi_sq(a066);
+  a068=(a068+a069);
+  a069=(a060*a063);
+  a069=(a062-a069);
+  a070=casadi_sq(a069);
+  a068=(a068+a070);
+  a070=(a060*a065);
+  a070=(a064-a070);
+  a071=casadi_sq(a070);
+  a068=(a068+a071);
+  a068=CLIMB_F(sqrt)(a068);
+  a071=(a066/a068);
+  a072=(a071*a028);
+  a073=(a069/a068);
+  a074=(a022*a008);
+  a075=(a004*a005);
+  a074=(a074+a075);
+  a075=(a073*a074);
+  a072=(a072+a075);
+  a075=(a070/a068);
+  a076=(a075*a017);
+  a072=(a072+a076);
+  a072=(a072/a068);
+  a076=(a021*a024);
+  a077=(a011*a033);
+  a076=(a076-a077);
+  a077=(a034*a020);
+  a076=(a076+a077);
+  a077=(a072*a076);
+  a078=(a021*a076);
+  a079=(a012*a033);
+  a078=(a078-a079);
+  a024=(a024-a078);
+  a078=(a041*a024);
+  a079=(a021+a021);
+  a080=(a079*a033);
+  a081=(a080/a038);
+  a082=(a041/a038);
+  a040=(a040+a040);
+  a083=(a021*a020);
+  a084=(a010*a033);
+  a083=(a083-a084);
+  a084=(a040*a083);
+  a037=(a037+a037);
+  a085=(a000*a033);
+  a086=(a000/a006);
+  a087=(a086*a031);
+  a088=(a021*a087);
+  a085=(a085+a088);
+  a088=(a037*a085);
+  a036=(a036+a036);
+  a080=(a036*a080);
+  a088=(a088+a080);
+  a084=(a084-a088);
+  a088=(a038+a038);
+  a084=(a084/a088);
+  a080=(a082*a084);
+  a081=(a081+a080);
+  a080=(a035*a081);
+  a078=(a078-a080);
+  a080=(a000*a076);
+  a089=(a012*a087);
+  a080=(a080-a089);
+  a089=(a044*a080);
+  a085=(a085/a038);
+  a090=(a044/a038);
+  a091=(a090*a084);
+  a085=(a085+a091);
+  a091=(a043*a085);
+  a089=(a089-a091);
+  a078=(a078-a089);
+  a089=(a039*a011);
+  a091=(a039/a038);
+  a092=(a091*a084);
+  a093=(a008*a092);
+  a089=(a089-a093);
+  a078=(a078+a089);
+  a083=(a083/a038);
+  a089=(a046/a038);
+  a093=(a089*a084);
+  a083=(a083-a093);
+  a093=(a045*a083);
+  a076=(a010*a076);
+  a094=(a012*a020);
+  a076=(a076+a094);
+  a094=(a046*a076);
+  a093=(a093-a094);
+  a078=(a078+a093);
+  a093=(a041*a078);
+  a094=(a042*a081);
+  a093=(a093-a094);
+  a024=(a024-a093);
+  a093=(a044*a078);
+  a094=(a042*a085);
+  a093=(a093-a094);
+  a080=(a080+a093);
+  a093=(a059*a080);
+  a094=(a010*a011);
+  a095=(a008*a020);
+  a095=(a094+a095);
+  a096=(a000*a095);
+  a087=(a049*a087);
+  a096=(a096-a087);
+  a087=(a010*a095);
+  a020=(a049*a020);
+  a087=(a087+a020);
+  a087=(a011-a087);
+  a020=(a046*a087);
+  a097=(a052*a083);
+  a020=(a020+a097);
+  a097=(a005*a092);
+  a098=(a044*a096);
+  a099=(a050*a085);
+  a098=(a098-a099);
+  a099=(a021*a095);
+  a100=(a049*a033);
+  a099=(a099-a100);
+  a100=(a041*a099);
+  a101=(a053*a081);
+  a100=(a100-a101);
+  a098=(a098+a100);
+  a097=(a097+a098);
+  a020=(a020-a097);
+  a097=(a044*a020);
+  a085=(a051*a085);
+  a097=(a097-a085);
+  a096=(a096+a097);
+  a097=(a096/a055);
+  a085=(a059/a055);
+  a054=(a054+a054);
+  a096=(a054*a096);
+  a056=(a056+a056);
+  a098=(a041*a020);
+  a100=(a051*a081);
+  a098=(a098-a100);
+  a099=(a099+a098);
+  a098=(a056*a099);
+  a096=(a096+a098);
+  a057=(a057+a057);
+  a098=(a039*a020);
+  a100=(a051*a092);
+  a098=(a098-a100);
+  a100=(a057*a098);
+  a096=(a096-a100);
+  a058=(a058+a058);
+  a100=(a046*a020);
+  a101=(a051*a083);
+  a100=(a100+a101);
+  a087=(a087-a100);
+  a100=(a058*a087);
+  a096=(a096+a100);
+  a100=(a055+a055);
+  a096=(a096/a100);
+  a101=(a085*a096);
+  a097=(a097-a101);
+  a101=(a048*a097);
+  a093=(a093+a101);
+  a101=(a061*a024);
+  a099=(a099/a055);
+  a102=(a061/a055);
+  a103=(a102*a096);
+  a099=(a099-a103);
+  a103=(a047*a099);
+  a101=(a101+a103);
+  a093=(a093-a101);
+  a101=(a039*a078);
+  a103=(a042*a092);
+  a101=(a101-a103);
+  a101=(a011-a101);
+  a103=(a063*a101);
+  a098=(a098/a055);
+  a104=(a063/a055);
+  a105=(a104*a096);
+  a098=(a098+a105);
+  a105=(a062*a098);
+  a103=(a103-a105);
+  a093=(a093+a103);
+  a087=(a087/a055);
+  a103=(a065/a055);
+  a105=(a103*a096);
+  a087=(a087-a105);
+  a105=(a064*a087);
+  a106=(a046*a078);
+  a107=(a042*a083);
+  a106=(a106+a107);
+  a076=(a076+a106);
+  a106=(a065*a076);
+  a105=(a105-a106);
+  a093=(a093+a105);
+  a105=(a061*a093);
+  a106=(a060*a099);
+  a105=(a105+a106);
+  a024=(a024+a105);
+  a105=(a024/a068);
+  a106=(a071/a068);
+  a067=(a067+a067);
+  a107=(a059*a093);
+  a097=(a060*a097);
+  a107=(a107+a097);
+  a107=(a107-a080);
+  a107=(a067*a107);
+  a066=(a066+a066);
+  a024=(a066*a024);
+  a107=(a107+a024);
+  a069=(a069+a069);
+  a024=(a063*a093);
+  a080=(a060*a098);
+  a024=(a024-a080);
+  a101=(a101-a024);
+  a024=(a069*a101);
+  a107=(a107+a024);
+  a070=(a070+a070);
+  a024=(a065*a093);
+  a080=(a060*a087);
+  a024=(a024+a080);
+  a076=(a076+a024);
+  a024=(a070*a076);
+  a107=(a107-a024);
+  a024=(a068+a068);
+  a107=(a107/a024);
+  a080=(a106*a107);
+  a105=(a105-a080);
+  a105=(a028*a105);
+  a080=(a071*a009);
+  a105=(a105+a080);
+  a101=(a101/a068);
+  a080=(a073/a068);
+  a097=(a080*a107);
+  a101=(a101-a097);
+  a101=(a074*a101);
+  a097=(a073*a026);
+  a101=(a101+a097);
+  a105=(a105+a101);
+  a101=(a075*a003);
+  a076=(a076/a068);
+  a097=(a075/a068);
+  a108=(a097*a107);
+  a076=(a076+a108);
+  a076=(a017*a076);
+  a101=(a101-a076);
+  a105=(a105+a101);
+  a105=(a105/a068);
+  a101=(a072/a068);
+  a107=(a101*a107);
+  a105=(a105-a107);
+  a107=(a012*a105);
+  a077=(a077+a107);
+  a025=(a025-a077);
+  a077=(a063*a074);
+  a107=(a061*a028);
+  a077=(a077-a107);
+  a107=(a065*a017);
+  a077=(a077+a107);
+  a107=(a060*a072);
+  a077=(a077-a107);
+  a077=(a077/a055);
+  a095=(a077*a095);
+  a107=(a063*a026);
+  a098=(a074*a098);
+  a107=(a107-a098);
+  a099=(a028*a099);
+  a098=(a061*a009);
+  a099=(a099+a098);
+  a107=(a107-a099);
+  a087=(a017*a087);
+  a099=(a065*a003);
+  a087=(a087+a099);
+  a107=(a107+a087);
+  a093=(a072*a093);
+  a087=(a060*a105);
+  a093=(a093+a087);
+  a107=(a107-a093);
+  a107=(a107/a055);
+  a093=(a077/a055);
+  a096=(a093*a096);
+  a107=(a107-a096);
+  a096=(a049*a107);
+  a095=(a095+a096);
+  a025=(a025-a095);
+  a009=(a041*a009);
+  a081=(a028*a081);
+  a009=(a009-a081);
+  a026=(a039*a026);
+  a092=(a074*a092);
+  a026=(a026-a092);
+  a009=(a009+a026);
+  a083=(a017*a083);
+  a003=(a046*a003);
+  a083=(a083+a003);
+  a009=(a009+a083);
+  a078=(a072*a078);
+  a083=(a042*a105);
+  a078=(a078+a083);
+  a009=(a009-a078);
+  a020=(a077*a020);
+  a078=(a051*a107);
+  a020=(a020+a078);
+  a009=(a009-a020);
+  a009=(a009/a038);
+  a020=(a041*a028);
+  a078=(a039*a074);
+  a020=(a020+a078);
+  a078=(a046*a017);
+  a020=(a020+a078);
+  a078=(a042*a072);
+  a020=(a020-a078);
+  a078=(a051*a077);
+  a020=(a020-a078);
+  a020=(a020/a038);
+  a078=(a020/a038);
+  a084=(a078*a084);
+  a009=(a009-a084);
+  a009=(a021*a009);
+  a033=(a020*a033);
+  a009=(a009-a033);
+  a025=(a025+a009);
+  a025=(a025/a006);
+  a009=(a021*a028);
+  a033=(a010*a017);
+  a009=(a009+a033);
+  a033=(a012*a072);
+  a009=(a009-a033);
+  a033=(a049*a077);
+  a009=(a009-a033);
+  a033=(a021*a020);
+  a009=(a009+a033);
+  a009=(a009/a006);
+  a009=(a009/a006);
+  a031=(a009*a031);
+  a025=(a025-a031);
+  a025=(-a025);
+  if (res[0]!=0) res[0][17]=a025;
+  if (res[0]!=0) res[0][18]=a107;
+  a105=(-a105);
+  if (res[0]!=0) res[0][19]=a105;
+  if (res[0]!=0) res[0][20]=a001;
+  if (res[0]!=0) res[0][21]=a001;
+  if (res[0]!=0) res[0][22]=a001;
+  if (res[0]!=0) res[0][23]=a001;
+  a105=(a021*a005);
+  a105=(a105+a094);
+  a094=(a071*a005);
+  a107=(a075*a011);
+  a094=(a094+a107);
+  a094=(a094/a068);
+  a107=(a012*a094);
+  a105=(a105-a107);
+  a107=(a065*a011);
+  a025=(a061*a005);
+  a107=(a107-a025);
+  a025=(a060*a094);
+  a107=(a107-a025);
+  a107=(a107/a055);
+  a025=(a049*a107);
+  a105=(a105-a025);
+  a025=(a041*a005);
+  a031=(a046*a011);
+  a025=(a025+a031);
+  a031=(a042*a094);
+  a025=(a025-a031);
+  a031=(a051*a107);
+  a025=(a025-a031);
+  a025=(a025/a038);
+  a025=(a021*a025);
+  a105=(a105+a025);
+  a105=(a105/a006);
+  a105=(-a105);
+  if (res[0]!=0) res[0][24]=a105;
+  if (res[0]!=0) res[0][25]=a107;
+  a094=(-a094);
+  if (res[0]!=0) res[0][26]=a094;
+  if (res[0]!=0) res[0][27]=a001;
+  if (res[0]!=0) res[0][28]=a001;
+  if (res[0]!=0) res[0][29]=a001;
+  if (res[0]!=0) res[0][30]=a001;
+  a094=(a010*a008);
+  a107=(a073*a005);
+  a105=(a075*a008);
+  a107=(a107+a105);
+  a107=(a107/a068);
+  a105=(a012*a107);
+  a094=(a094-a105);
+  a105=(a063*a005);
+  a025=(a065*a008);
+  a105=(a105+a025);
+  a025=(a060*a107);
+  a105=(a105-a025);
+  a105=(a105/a055);
+  a025=(a049*a105);
+  a094=(a094-a025);
+  a025=(a039*a005);
+  a031=(a046*a008);
+  a025=(a025+a031);
+  a031=(a042*a107);
+  a025=(a025-a031);
+  a031=(a051*a105);
+  a025=(a025-a031);
+  a025=(a025/a038);
+  a025=(a021*a025);
+  a094=(a094+a025);
+  a094=(a094/a006);
+  a094=(-a094);
+  if (res[0]!=0) res[0][31]=a094;
+  if (res[0]!=0) res[0][32]=a105;
+  a107=(-a107);
+  if (res[0]!=0) res[0][33]=a107;
+  if (res[0]!=0) res[0][34]=a001;
+  if (res[0]!=0) res[0][35]=a001;
+  if (res[0]!=0) res[0][36]=a001;
+  if (res[0]!=0) res[0][37]=a001;
+  a107=(a021*a011);
+  a105=(a010*a034);
+  a107=(a107+a105);
+  a105=(a071*a011);
+  a094=(a073*a008);
+  a105=(a105+a094);
+  a094=(a075*a034);
+  a105=(a105+a094);
+  a105=(a105/a068);
+  a094=(a012*a105);
+  a107=(a107-a094);
+  a094=(a063*a008);
+  a025=(a061*a011);
+  a094=(a094-a025);
+  a025=(a065*a034);
+  a094=(a094+a025);
+  a025=(a060*a105);
+  a094=(a094-a025);
+  a094=(a094/a055);
+  a025=(a049*a094);
+  a107=(a107-a025);
+  a025=(a041*a011);
+  a031=(a039*a008);
+  a025=(a025+a031);
+  a031=(a046*a034);
+  a025=(a025+a031);
+  a031=(a042*a105);
+  a025=(a025-a031);
+  a031=(a051*a094);
+  a025=(a025-a031);
+  a025=(a025/a038);
+  a025=(a021*a025);
+  a107=(a107+a025);
+  a107=(a107/a006);
+  a107=(-a107);
+  if (res[0]!=0) res[0][38]=a107;
+  if (res[0]!=0) res[0][39]=a094;
+  a105=(-a105);
+  if (res[0]!=0) res[0][40]=a105;
+  if (res[0]!=0) res[0][41]=a001;
+  if (res[0]!=0) res[0][42]=a001;
+  if (res[0]!=0) res[0][43]=a001;
+  if (res[0]!=0) res[0][44]=a001;
+  a015=CLIMB_F(cos)(a015);
+  a014=(a014*a015);
+  a023=(a023*a014);
+  a023=(a013*a023);
+  a015=(a022*a023);
+  a001=(a021*a015);
+  a030=(a030*a023);
+  a030=(a030/a032);
+  a029=(a029*a030);
+  a032=(a028*a029);
+  a001=(a001-a032);
+  a032=(a023/a006);
+  a019=(a019*a030);
+  a032=(a032-a019);
+  a019=(a017*a032);
+  a027=(a027*a023);
+  a016=(a016*a014);
+  a007=(a007*a016);
+  a016=(a022*a007);
+  a027=(a027-a016);
+  a018=(a018*a014);
+  a013=(a013*a018);
+  a004=(a004*a013);
+  a027=(a027-a004);
+  a004=(a010*a027);
+  a019=(a019+a004);
+  a001=(a001+a019);
+  a019=(a021*a023);
+  a011=(a011*a029);
+  a019=(a019-a011);
+  a034=(a034*a032);
+  a011=(a010*a007);
+  a034=(a034-a011);
+  a019=(a019+a034);
+  a034=(a072*a019);
+  a011=(a021*a019);
+  a004=(a012*a029);
+  a011=(a011-a004);
+  a023=(a023-a011);
+  a011=(a041*a023);
+  a079=(a079*a029);
+  a004=(a079/a038);
+  a018=(a021*a032);
+  a014=(a010*a029);
+  a018=(a018-a014);
+  a040=(a040*a018);
+  a014=(a000*a029);
+  a086=(a086*a030);
+  a016=(a021*a086);
+  a014=(a014+a016);
+  a037=(a037*a014);
+  a036=(a036*a079);
+  a037=(a037+a036);
+  a040=(a040-a037);
+  a040=(a040/a088);
+  a082=(a082*a040);
+  a004=(a004+a082);
+  a035=(a035*a004);
+  a011=(a011-a035);
+  a035=(a000*a019);
+  a082=(a012*a086);
+  a035=(a035-a082);
+  a082=(a044*a035);
+  a014=(a014/a038);
+  a090=(a090*a040);
+  a014=(a014+a090);
+  a043=(a043*a014);
+  a082=(a082-a043);
+  a011=(a011-a082);
+  a082=(a039*a013);
+  a091=(a091*a040);
+  a043=(a008*a091);
+  a082=(a082+a043);
+  a011=(a011-a082);
+  a018=(a018/a038);
+  a089=(a089*a040);
+  a018=(a018-a089);
+  a045=(a045*a018);
+  a019=(a010*a019);
+  a089=(a012*a032);
+  a019=(a019+a089);
+  a007=(a007+a019);
+  a019=(a046*a007);
+  a045=(a045-a019);
+  a011=(a011+a045);
+  a045=(a041*a011);
+  a019=(a042*a004);
+  a045=(a045-a019);
+  a023=(a023-a045);
+  a045=(a044*a011);
+  a019=(a042*a014);
+  a045=(a045-a019);
+  a035=(a035+a045);
+  a045=(a059*a035);
+  a008=(a008*a032);
+  a019=(a010*a013);
+  a008=(a008-a019);
+  a000=(a000*a008);
+  a086=(a049*a086);
+  a000=(a000-a086);
+  a052=(a052*a018);
+  a010=(a010*a008);
+  a032=(a049*a032);
+  a010=(a010+a032);
+  a010=(a013+a010);
+  a032=(a046*a010);
+  a052=(a052-a032);
+  a005=(a005*a091);
+  a032=(a044*a000);
+  a050=(a050*a014);
+  a032=(a032-a050);
+  a050=(a021*a008);
+  a086=(a049*a029);
+  a050=(a050-a086);
+  a086=(a041*a050);
+  a053=(a053*a004);
+  a086=(a086-a053);
+  a032=(a032+a086);
+  a005=(a005+a032);
+  a052=(a052-a005);
+  a044=(a044*a052);
+  a014=(a051*a014);
+  a044=(a044-a014);
+  a000=(a000+a044);
+  a044=(a000/a055);
+  a054=(a054*a000);
+  a000=(a041*a052);
+  a014=(a051*a004);
+  a000=(a000-a014);
+  a050=(a050+a000);
+  a056=(a056*a050);
+  a054=(a054+a056);
+  a056=(a039*a052);
+  a000=(a051*a091);
+  a056=(a056-a000);
+  a057=(a057*a056);
+  a054=(a054-a057);
+  a057=(a046*a052);
+  a000=(a051*a018);
+  a057=(a057+a000);
+  a010=(a010+a057);
+  a058=(a058*a010);
+  a054=(a054-a058);
+  a054=(a054/a100);
+  a085=(a085*a054);
+  a044=(a044-a085);
+  a048=(a048*a044);
+  a045=(a045+a048);
+  a048=(a061*a023);
+  a050=(a050/a055);
+  a102=(a102*a054);
+  a050=(a050-a102);
+  a047=(a047*a050);
+  a048=(a048+a047);
+  a045=(a045-a048);
+  a048=(a039*a011);
+  a047=(a042*a091);
+  a048=(a048-a047);
+  a048=(a013+a048);
+  a047=(a063*a048);
+  a056=(a056/a055);
+  a104=(a104*a054);
+  a056=(a056+a104);
+  a062=(a062*a056);
+  a047=(a047+a062);
+  a045=(a045-a047);
+  a047=(a046*a011);
+  a062=(a042*a018);
+  a047=(a047+a062);
+  a007=(a007+a047);
+  a047=(a065*a007);
+  a010=(a010/a055);
+  a103=(a103*a054);
+  a010=(a010+a103);
+  a064=(a064*a010);
+  a047=(a047+a064);
+  a045=(a045-a047);
+  a047=(a061*a045);
+  a064=(a060*a050);
+  a047=(a047+a064);
+  a023=(a023+a047);
+  a047=(a023/a068);
+  a059=(a059*a045);
+  a044=(a060*a044);
+  a059=(a059+a044);
+  a059=(a059-a035);
+  a067=(a067*a059);
+  a066=(a066*a023);
+  a067=(a067+a066);
+  a066=(a063*a045);
+  a023=(a060*a056);
+  a066=(a066-a023);
+  a048=(a048+a066);
+  a069=(a069*a048);
+  a067=(a067-a069);
+  a069=(a065*a045);
+  a066=(a060*a010);
+  a069=(a069-a066);
+  a007=(a007+a069);
+  a070=(a070*a007);
+  a067=(a067-a070);
+  a067=(a067/a024);
+  a106=(a106*a067);
+  a047=(a047-a106);
+  a047=(a028*a047);
+  a071=(a071*a015);
+  a047=(a047+a071);
+  a048=(a048/a068);
+  a080=(a080*a067);
+  a048=(a048+a080);
+  a048=(a074*a048);
+  a022=(a022*a013);
+  a073=(a073*a022);
+  a048=(a048+a073);
+  a047=(a047-a048);
+  a075=(a075*a027);
+  a007=(a007/a068);
+  a097=(a097*a067);
+  a007=(a007+a097);
+  a007=(a017*a007);
+  a075=(a075-a007);
+  a047=(a047+a075);
+  a047=(a047/a068);
+  a101=(a101*a067);
+  a047=(a047-a101);
+  a012=(a012*a047);
+  a034=(a034+a012);
+  a001=(a001-a034);
+  a008=(a077*a008);
+  a065=(a065*a027);
+  a010=(a017*a010);
+  a065=(a065-a010);
+  a056=(a074*a056);
+  a063=(a063*a022);
+  a056=(a056+a063);
+  a050=(a028*a050);
+  a061=(a061*a015);
+  a050=(a050+a061);
+  a056=(a056+a050);
+  a065=(a065-a056);
+  a045=(a072*a045);
+  a060=(a060*a047);
+  a045=(a045+a060);
+  a065=(a065-a045);
+  a065=(a065/a055);
+  a093=(a093*a054);
+  a065=(a065-a093);
+  a049=(a049*a065);
+  a008=(a008+a049);
+  a001=(a001-a008);
+  a041=(a041*a015);
+  a028=(a028*a004);
+  a041=(a041-a028);
+  a074=(a074*a091);
+  a039=(a039*a022);
+  a074=(a074+a039);
+  a041=(a041-a074);
+  a017=(a017*a018);
+  a046=(a046*a027);
+  a017=(a017+a046);
+  a041=(a041+a017);
+  a072=(a072*a011);
+  a042=(a042*a047);
+  a072=(a072+a042);
+  a041=(a041-a072);
+  a077=(a077*a052);
+  a051=(a051*a065);
+  a077=(a077+a051);
+  a041=(a041-a077);
+  a041=(a041/a038);
+  a078=(a078*a040);
+  a041=(a041-a078);
+  a021=(a021*a041);
+  a020=(a020*a029);
+  a021=(a021-a020);
+  a001=(a001+a021);
+  a001=(a001/a006);
+  a009=(a009*a030);
+  a001=(a001-a009);
+  a001=(-a001);
+  if (res[0]!=0) res[0][45]=a001;
+  if (res[0]!=0) res[0][46]=a065;
+  a047=(-a047);
+  if (res[0]!=0) res[0][47]=a047;
+  if (res[0]!=0) res[0][48]=a002;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f131(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_slip_neg_reverses_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f132(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_neg_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_neg_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_slip_neg_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_neg_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_neg_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_neg_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_neg_reverses:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=arg[1][5];
+  a05=arg[1][6];
+  a04=(a04+a05);
+  a05=arg[1][3];
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1][4];
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1][2];
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-CLIMB_R(2.);
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a09=(a09*a11);
+  a11=CLIMB_F(cos)(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=CLIMB_F(sin)(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a12=(a01*a11);
+  a00=CLIMB_F(cos)(a00);
+  a09=CLIMB_F(sin)(a09);
+  a13=(a00*a09);
+  a12=(a12+a13);
+  a12=(a06*a12);
+  a08=(a08-a12);
+  a07=(a07*a02);
+  a02=(a07*a01);
+  a08=(a08+a02);
+  a02=casadi_sq(a08);
+  a02=(a04-a02);
+  a12=(a03*a02);
+  a05=(a05*a00);
+  a11=(a00*a11);
+  a01=(a01*a09);
+  a11=(a11-a01);
+  a06=(a06*a11);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a12=(a12-a00);
+  a02=(a02/a12);
+  a00=arg[0][3];
+  a06=arg[0][4];
+  a11=arg[1][11];
+  a01=(a02/a11);
+  a09=(a05*a08);
+  a09=(a09/a12);
+  a01=(a01-a09);
+  a01=(a06*a01);
+  a13=casadi_sq(a05);
+  a04=(a04-a13);
+  a04=(a04/a12);
+  a13=(a09/a11);
+  a13=(a04-a13);
+  a01=(a01/a13);
+  a01=(a00+a01);
+  a14=(a11*a09);
+  a14=(a02+a14);
+  a15=(a01/a14);
+  a16=(a06/a11);
+  a16=(a16/a13);
+  a15=(a15-a16);
+  a02=(a02*a15);
+  a02=(a02-a00);
+  a13=(a06/a13);
+  a11=(a11*a01);
+  a11=(a11/a14);
+  a13=(a13+a11);
+  a09=(a09*a13);
+  a02=(a02+a09);
+  if (res[0]!=0) res[0][3]=a02;
+  a05=(a08*a05);
+  a05=(a05/a12);
+  a05=(a05*a15);
+  a06=(a06-a05);
+  a04=(a04*a13);
+  a06=(a06-a04);
+  if (res[0]!=0) res[0][4]=a06;
+  a06=arg[0][5];
+  a07=(a07/a12);
+  a07=(a07*a15);
+  a06=(a06+a07);
+  a03=(a03*a08);
+  a03=(a03/a12);
+  a03=(a03*a13);
+  a06=(a06+a03);
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=CLIMB_R(3.1415926535897931e+00);
+  a06=(a06+a10);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f133(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_neg_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_neg_reverses_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[0][3];
+  a04=arg[0][4];
+  a05=arg[1][0];
+  a06=arg[1][1];
+  a07=(a05+a06);
+  a08=arg[1][5];
+  a09=arg[1][6];
+  a08=(a08+a09);
+  a09=arg[1][3];
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a08=(a08+a10);
+  a10=arg[1][4];
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a08=(a08+a11);
+  a11=arg[1][2];
+  a12=casadi_sq(a11);
+  a12=(a12*a06);
+  a08=(a08+a12);
+  a12=-CLIMB_R(2.);
+  a12=(a12*a10);
+  a12=(a12*a11);
+  a12=(a12*a06);
+  a13=arg[1][10];
+  a14=arg[0][6];
+  a15=CLIMB_F(sin)(a14);
+  a15=(a13*a15);
+  a16=CLIMB_F(cos)(a15);
+  a17=(a12*a16);
+  a08=(a08+a17);
+  a08=(a07*a08);
+  a09=(a09*a05);
+  a05=arg[0][2];
+  a17=CLIMB_F(sin)(a05);
+  a18=(a09*a17);
+  a10=(a10*a06);
+  a19=(a17*a16);
+  a05=CLIMB_F(cos)(a05);
+  a15=CLIMB_F(sin)(a15);
+  a20=(a05*a15);
+  a19=(a19+a20);
+  a20=(a10*a19);
+  a21=(a18-a20);
+  a11=(a11*a06);
+  a06=(a11*a17);
+  a21=(a21+a06);
+  a22=casadi_sq(a21);
+  a22=(a08-a22);
+  a23=(a07*a22);
+  a09=(a09*a05);
+  a16=(a05*a16);
+  a17=(a17*a15);
+  a16=(a16-a17);
+  a17=(a10*a16);
+  a09=(a09-a17);
+  a11=(a11*a05);
+  a09=(a09+a11);
+  a11=(a07*a09);
+  a05=(a09*a11);
+  a23=(a23-a05);
+  a22=(a22/a23);
+  a05=arg[1][11];
+  a17=(a22/a05);
+  a24=(a09*a21);
+  a24=(a24/a23);
+  a17=(a17-a24);
+  a25=(a04*a17);
+  a26=casadi_sq(a09);
+  a08=(a08-a26);
+  a08=(a08/a23);
+  a27=(a24/a05);
+  a27=(a08-a27);
+  a25=(a25/a27);
+  a03=(a03+a25);
+  a28=(a05*a24);
+  a28=(a22+a28);
+  a29=(a03/a28);
+  a30=(a04/a05);
+  a30=(a30/a27);
+  a31=(a29-a30);
+  a32=(a22/a23);
+  a33=(a21+a21);
+  a34=(a33*a09);
+  a35=(a07*a34);
+  a20=(a20-a18);
+  a20=(a20-a06);
+  a06=(a11*a20);
+  a18=(a07*a20);
+  a36=(a09*a18);
+  a06=(a06+a36);
+  a35=(a35+a06);
+  a06=(a32*a35);
+  a34=(a34/a23);
+  a06=(a06-a34);
+  a34=(a31*a06);
+  a36=(a06/a05);
+  a37=(a21*a20);
+  a38=(a37+a26);
+  a38=(a38/a23);
+  a39=(a24/a23);
+  a40=(a39*a35);
+  a38=(a38+a40);
+  a36=(a36-a38);
+  a36=(a04*a36);
+  a36=(a36/a27);
+  a25=(a25/a27);
+  a40=(a08/a23);
+  a41=(a40*a35);
+  a42=(a09+a09);
+  a20=(a42*a20);
+  a20=(a20/a23);
+  a41=(a41-a20);
+  a20=(a38/a05);
+  a20=(a41-a20);
+  a43=(a25*a20);
+  a36=(a36-a43);
+  a43=(a36/a28);
+  a29=(a29/a28);
+  a44=(a05*a38);
+  a06=(a06+a44);
+  a44=(a29*a06);
+  a43=(a43-a44);
+  a30=(a30/a27);
+  a44=(a30*a20);
+  a43=(a43+a44);
+  a44=(a22*a43);
+  a34=(a34+a44);
+  a44=(a04/a27);
+  a03=(a05*a03);
+  a03=(a03/a28);
+  a45=(a44+a03);
+  a38=(a45*a38);
+  a36=(a05*a36);
+  a36=(a36/a28);
+  a03=(a03/a28);
+  a06=(a03*a06);
+  a36=(a36-a06);
+  a44=(a44/a27);
+  a20=(a44*a20);
+  a36=(a36-a20);
+  a20=(a24*a36);
+  a38=(a38+a20);
+  a34=(a34+a38);
+  if (res[0]!=0) res[0][17]=a34;
+  a26=(a26+a37);
+  a26=(a26/a23);
+  a37=(a21*a09);
+  a37=(a37/a23);
+  a34=(a37/a23);
+  a38=(a34*a35);
+  a26=(a26+a38);
+  a26=(a31*a26);
+  a38=(a37*a43);
+  a26=(a26+a38);
+  a41=(a45*a41);
+  a38=(a08*a36);
+  a41=(a41+a38);
+  a26=(a26+a41);
+  a26=(-a26);
+  if (res[0]!=0) res[0][18]=a26;
+  a18=(a18/a23);
+  a26=(a11/a23);
+  a41=(a26/a23);
+  a38=(a41*a35);
+  a18=(a18+a38);
+  a18=(a31*a18);
+  a43=(a26*a43);
+  a18=(a18+a43);
+  a43=(a07*a21);
+  a43=(a43/a23);
+  a38=(a43/a23);
+  a35=(a38*a35);
+  a35=(a26+a35);
+  a35=(a45*a35);
+  a36=(a43*a36);
+  a35=(a35+a36);
+  a18=(a18+a35);
+  a18=(-a18);
+  if (res[0]!=0) res[0][19]=a18;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a18=(a22/a28);
+  a18=(a18+a00);
+  a35=(a05/a28);
+  a36=(a24*a35);
+  a18=(a18+a36);
+  if (res[0]!=0) res[0][24]=a18;
+  a18=(a37/a28);
+  a36=(a08*a35);
+  a18=(a18+a36);
+  a18=(-a18);
+  if (res[0]!=0) res[0][25]=a18;
+  a18=(a26/a28);
+  a35=(a43*a35);
+  a18=(a18+a35);
+  a18=(-a18);
+  if (res[0]!=0) res[0][26]=a18;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a17=(a17/a27);
+  a18=(a17/a28);
+  a35=(CLIMB_R(1.)/a27);
+  a36=(a35/a05);
+  a18=(a18-a36);
+  a36=(a22*a18);
+  a17=(a05*a17);
+  a17=(a17/a28);
+  a35=(a35+a17);
+  a17=(a24*a35);
+  a36=(a36+a17);
+  if (res[0]!=0) res[0][31]=a36;
+  a36=(a37*a18);
+  a36=(a02-a36);
+  a17=(a08*a35);
+  a36=(a36-a17);
+  if (res[0]!=0) res[0][32]=a36;
+  a18=(a26*a18);
+  a35=(a43*a35);
+  a18=(a18+a35);
+  a18=(-a18);
+  if (res[0]!=0) res[0][33]=a18;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a14=CLIMB_F(cos)(a14);
+  a13=(a13*a14);
+  a16=(a16*a13);
+  a16=(a10*a16);
+  a33=(a33*a16);
+  a15=(a15*a13);
+  a12=(a12*a15);
+  a12=(a07*a12);
+  a33=(a33-a12);
+  a15=(a33/a23);
+  a33=(a07*a33);
+  a19=(a19*a13);
+  a10=(a10*a19);
+  a11=(a11*a10);
+  a19=(a07*a10);
+  a13=(a09*a19);
+  a11=(a11+a13);
+  a33=(a33-a11);
+  a32=(a32*a33);
+  a15=(a15-a32);
+  a32=(a31*a15);
+  a11=(a15/a05);
+  a21=(a21*a10);
+  a09=(a09*a16);
+  a21=(a21-a09);
+  a21=(a21/a23);
+  a39=(a39*a33);
+  a39=(a21-a39);
+  a11=(a11-a39);
+  a04=(a04*a11);
+  a04=(a04/a27);
+  a42=(a42*a10);
+  a12=(a12+a42);
+  a12=(a12/a23);
+  a40=(a40*a33);
+  a12=(a12+a40);
+  a40=(a39/a05);
+  a40=(a12+a40);
+  a25=(a25*a40);
+  a04=(a04+a25);
+  a25=(a04/a28);
+  a42=(a05*a39);
+  a15=(a15+a42);
+  a29=(a29*a15);
+  a25=(a25-a29);
+  a30=(a30*a40);
+  a25=(a25-a30);
+  a22=(a22*a25);
+  a32=(a32+a22);
+  a39=(a45*a39);
+  a44=(a44*a40);
+  a05=(a05*a04);
+  a05=(a05/a28);
+  a03=(a03*a15);
+  a05=(a05-a03);
+  a44=(a44+a05);
+  a24=(a24*a44);
+  a39=(a39+a24);
+  a32=(a32+a39);
+  if (res[0]!=0) res[0][45]=a32;
+  a34=(a34*a33);
+  a21=(a21-a34);
+  a21=(a31*a21);
+  a37=(a37*a25);
+  a21=(a21+a37);
+  a08=(a08*a44);
+  a12=(a45*a12);
+  a08=(a08-a12);
+  a21=(a21+a08);
+  a21=(-a21);
+  if (res[0]!=0) res[0][46]=a21;
+  a19=(a19/a23);
+  a41=(a41*a33);
+  a19=(a19-a41);
+  a31=(a31*a19);
+  a26=(a26*a25);
+  a31=(a31+a26);
+  a43=(a43*a44);
+  a07=(a07*a16);
+  a07=(a07/a23);
+  a38=(a38*a33);
+  a07=(a07+a38);
+  a45=(a45*a07);
+  a43=(a43-a45);
+  a31=(a31+a43);
+  a31=(-a31);
+  if (res[0]!=0) res[0][47]=a31;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f134(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_neg_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f135(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_neg_reverses_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=arg[1][5];
+  a05=arg[1][6];
+  a04=(a04+a05);
+  a05=arg[1][3];
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1][4];
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1][2];
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-CLIMB_R(2.);
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a09=(a09*a11);
+  a11=CLIMB_F(cos)(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=CLIMB_F(sin)(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a12=(a01*a11);
+  a00=CLIMB_F(cos)(a00);
+  a09=CLIMB_F(sin)(a09);
+  a13=(a00*a09);
+  a12=(a12+a13);
+  a12=(a06*a12);
+  a08=(a08-a12);
+  a07=(a07*a02);
+  a02=(a07*a01);
+  a08=(a08+a02);
+  a02=casadi_sq(a08);
+  a02=(a04-a02);
+  a12=(a03*a02);
+  a05=(a05*a00);
+  a11=(a00*a11);
+  a01=(a01*a09);
+  a11=(a11-a01);
+  a06=(a06*a11);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a12=(a12-a00);
+  a02=(a02/a12);
+  a00=arg[0][3];
+  a06=arg[0][4];
+  a11=arg[1][11];
+  a01=(a02/a11);
+  a09=(a05*a08);
+  a09=(a09/a12);
+  a01=(a01-a09);
+  a01=(a06*a01);
+  a13=casadi_sq(a05);
+  a04=(a04-a13);
+  a04=(a04/a12);
+  a13=(a09/a11);
+  a13=(a04-a13);
+  a01=(a01/a13);
+  a01=(a00+a01);
+  a14=(a11*a09);
+  a14=(a02+a14);
+  a15=(a01/a14);
+  a16=(a06/a11);
+  a16=(a16/a13);
+  a15=(a15-a16);
+  a02=(a02*a15);
+  a02=(a02-a00);
+  a13=(a06/a13);
+  a11=(a11*a01);
+  a11=(a11/a14);
+  a13=(a13+a11);
+  a09=(a09*a13);
+  a02=(a02+a09);
+  if (res[0]!=0) res[0][3]=a02;
+  a05=(a08*a05);
+  a05=(a05/a12);
+  a05=(a05*a15);
+  a06=(a06-a05);
+  a04=(a04*a13);
+  a06=(a06-a04);
+  if (res[0]!=0) res[0][4]=a06;
+  a06=arg[0][5];
+  a07=(a07/a12);
+  a07=(a07*a15);
+  a06=(a06+a07);
+  a03=(a03*a08);
+  a03=(a03/a12);
+  a03=(a03*a13);
+  a06=(a06+a03);
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=CLIMB_R(3.1415926535897931e+00);
+  a06=(a06+a10);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f136(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_neg_reverses_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_reverses_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_reverses_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_reverses_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_reverses_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[0][3];
+  a04=arg[0][4];
+  a05=arg[1][0];
+  a06=arg[1][1];
+  a07=(a05+a06);
+  a08=arg[1][5];
+  a09=arg[1][6];
+  a08=(a08+a09);
+  a09=arg[1][3];
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a08=(a08+a10);
+  a10=arg[1][4];
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a08=(a08+a11);
+  a11=arg[1][2];
+  a12=casadi_sq(a11);
+  a12=(a12*a06);
+  a08=(a08+a12);
+  a12=-CLIMB_R(2.);
+  a12=(a12*a10);
+  a12=(a12*a11);
+  a12=(a12*a06);
+  a13=arg[1][10];
+  a14=arg[0][6];
+  a15=CLIMB_F(sin)(a14);
+  a15=(a13*a15);
+  a16=CLIMB_F(cos)(a15);
+  a17=(a12*a16);
+  a08=(a08+a17);
+  a08=(a07*a08);
+  a09=(a09*a05);
+  a05=arg[0][2];
+  a17=CLIMB_F(sin)(a05);
+  a18=(a09*a17);
+  a10=(a10*a06);
+  a19=(a17*a16);
+  a05=CLIMB_F(cos)(a05);
+  a15=CLIMB_F(sin)(a15);
+  a20=(a05*a15);
+  a19=(a19+a20);
+  a20=(a10*a19);
+  a21=(a18-a20);
+  a11=(a11*a06);
+  a06=(a11*a17);
+  a21=(a21+a06);
+  a22=casadi_sq(a21);
+  a22=(a08-a22);
+  a23=(a07*a22);
+  a09=(a09*a05);
+  a16=(a05*a16);
+  a17=(a17*a15);
+  a16=(a16-a17);
+  a17=(a10*a16);
+  a09=(a09-a17);
+  a11=(a11*a05);
+  a09=(a09+a11);
+  a11=(a07*a09);
+  a05=(a09*a11);
+  a23=(a23-a05);
+  a22=(a22/a23);
+  a05=arg[1][11];
+  a17=(a22/a05);
+  a24=(a09*a21);
+  a24=(a24/a23);
+  a17=(a17-a24);
+  a25=(a04*a17);
+  a26=casadi_sq(a09);
+  a08=(a08-a26);
+  a08=(a08/a23);
+  a27=(a24/a05);
+  a27=(a08-a27);
+  a25=(a25/a27);
+  a03=(a03+a25);
+  a28=(a05*a24);
+  a28=(a22+a28);
+  a29=(a03/a28);
+  a30=(a04/a05);
+  a30=(a30/a27);
+  a31=(a29-a30);
+  a32=(a22/a23);
+  a33=(a21+a21);
+  a34=(a33*a09);
+  a35=(a07*a34);
+  a20=(a20-a18);
+  a20=(a20-a06);
+  a06=(a11*a20);
+  a18=(a07*a20);
+  a36=(a09*a18);
+  a06=(a06+a36);
+  a35=(a35+a06);
+  a06=(a32*a35);
+  a34=(a34/a23);
+  a06=(a06-a34);
+  a34=(a31*a06);
+  a36=(a06/a05);
+  a37=(a21*a20);
+  a38=(a37+a26);
+  a38=(a38/a23);
+  a39=(a24/a23);
+  a40=(a39*a35);
+  a38=(a38+a40);
+  a36=(a36-a38);
+  a36=(a04*a36);
+  a36=(a36/a27);
+  a25=(a25/a27);
+  a40=(a08/a23);
+  a41=(a40*a35);
+  a42=(a09+a09);
+  a20=(a42*a20);
+  a20=(a20/a23);
+  a41=(a41-a20);
+  a20=(a38/a05);
+  a20=(a41-a20);
+  a43=(a25*a20);
+  a36=(a36-a43);
+  a43=(a36/a28);
+  a29=(a29/a28);
+  a44=(a05*a38);
+  a06=(a06+a44);
+  a44=(a29*a06);
+  a43=(a43-a44);
+  a30=(a30/a27);
+  a44=(a30*a20);
+  a43=(a43+a44);
+  a44=(a22*a43);
+  a34=(a34+a44);
+  a44=(a04/a27);
+  a03=(a05*a03);
+  a03=(a03/a28);
+  a45=(a44+a03);
+  a38=(a45*a38);
+  a36=(a05*a36);
+  a36=(a36/a28);
+  a03=(a03/a28);
+  a06=(a03*a06);
+  a36=(a36-a06);
+  a44=(a44/a27);
+  a20=(a44*a20);
+  a36=(a36-a20);
+  a20=(a24*a36);
+  a38=(a38+a20);
+  a34=(a34+a38);
+  if (res[0]!=0) res[0][17]=a34;
+  a26=(a26+a37);
+  a26=(a26/a23);
+  a37=(a21*a09);
+  a37=(a37/a23);
+  a34=(a37/a23);
+  a38=(a34*a35);
+  a26=(a26+a38);
+  a26=(a31*a26);
+  a38=(a37*a43);
+  a26=(a26+a38);
+  a41=(a45*a41);
+  a38=(a08*a36);
+  a41=(a41+a38);
+  a26=(a26+a41);
+  a26=(-a26);
+  if (res[0]!=0) res[0][18]=a26;
+  a18=(a18/a23);
+  a26=(a11/a23);
+  a41=(a26/a23);
+  a38=(a41*a35);
+  a18=(a18+a38);
+  a18=(a31*a18);
+  a43=(a26*a43);
+  a18=(a18+a43);
+  a43=(a07*a21);
+  a43=(a43/a23);
+  a38=(a43/a23);
+  a35=(a38*a35);
+  a35=(a26+a35);
+  a35=(a45*a35);
+  a36=(a43*a36);
+  a35=(a35+a36);
+  a18=(a18+a35);
+  a18=(-a18);
+  if (res[0]!=0) res[0][19]=a18;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a18=(a22/a28);
+  a18=(a18+a00);
+  a35=(a05/a28);
+  a36=(a24*a35);
+  a18=(a18+a36);
+  if (res[0]!=0) res[0][24]=a18;
+  a18=(a37/a28);
+  a36=(a08*a35);
+  a18=(a18+a36);
+  a18=(-a18);
+  if (res[0]!=0) res[0][25]=a18;
+  a18=(a26/a28);
+  a35=(a43*a35);
+  a18=(a18+a35);
+  a18=(-a18);
+  if (res[0]!=0) res[0][26]=a18;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a17=(a17/a27);
+  a18=(a17/a28);
+  a35=(CLIMB_R(1.)/a27);
+  a36=(a35/a05);
+  a18=(a18-a36);
+  a36=(a22*a18);
+  a17=(a05*a17);
+  a17=(a17/a28);
+  a35=(a35+a17);
+  a17=(a24*a35);
+  a36=(a36+a17);
+  if (res[0]!=0) res[0][31]=a36;
+  a36=(a37*a18);
+  a36=(a02-a36);
+  a17=(a08*a35);
+  a36=(a36-a17);
+  if (res[0]!=0) res[0][32]=a36;
+  a18=(a26*a18);
+  a35=(a43*a35);
+  a18=(a18+a35);
+  a18=(-a18);
+  if (res[0]!=0) res[0][33]=a18;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a14=CLIMB_F(cos)(a14);
+  a13=(a13*a14);
+  a16=(a16*a13);
+  a16=(a10*a16);
+  a33=(a33*a16);
+  a15=(a15*a13);
+  a12=(a12*a15);
+  a12=(a07*a12);
+  a33=(a33-a12);
+  a15=(a33/a23);
+  a33=(a07*a33);
+  a19=(a19*a13);
+  a10=(a10*a19);
+  a11=(a11*a10);
+  a19=(a07*a10);
+  a13=(a09*a19);
+  a11=(a11+a13);
+  a33=(a33-a11);
+  a32=(a32*a33);
+  a15=(a15-a32);
+  a32=(a31*a15);
+  a11=(a15/a05);
+  a21=(a21*a10);
+  a09=(a09*a16);
+  a21=(a21-a09);
+  a21=(a21/a23);
+  a39=(a39*a33);
+  a39=(a21-a39);
+  a11=(a11-a39);
+  a04=(a04*a11);
+  a04=(a04/a27);
+  a42=(a42*a10);
+  a12=(a12+a42);
+  a12=(a12/a23);
+  a40=(a40*a33);
+  a12=(a12+a40);
+  a40=(a39/a05);
+  a40=(a12+a40);
+  a25=(a25*a40);
+  a04=(a04+a25);
+  a25=(a04/a28);
+  a42=(a05*a39);
+  a15=(a15+a42);
+  a29=(a29*a15);
+  a25=(a25-a29);
+  a30=(a30*a40);
+  a25=(a25-a30);
+  a22=(a22*a25);
+  a32=(a32+a22);
+  a39=(a45*a39);
+  a44=(a44*a40);
+  a05=(a05*a04);
+  a05=(a05/a28);
+  a03=(a03*a15);
+  a05=(a05-a03);
+  a44=(a44+a05);
+  a24=(a24*a44);
+  a39=(a39+a24);
+  a32=(a32+a39);
+  if (res[0]!=0) res[0][45]=a32;
+  a34=(a34*a33);
+  a21=(a21-a34);
+  a21=(a31*a21);
+  a37=(a37*a25);
+  a21=(a21+a37);
+  a08=(a08*a44);
+  a12=(a45*a12);
+  a08=(a08-a12);
+  a21=(a21+a08);
+  a21=(-a21);
+  if (res[0]!=0) res[0][46]=a21;
+  a19=(a19/a23);
+  a41=(a41*a33);
+  a19=(a19-a41);
+  a31=(a31*a19);
+  a26=(a26*a25);
+  a31=(a31+a26);
+  a43=(a43*a44);
+  a07=(a07*a16);
+  a07=(a07/a23);
+  a38=(a38*a33);
+  a07=(a07+a38);
+  a45=(a45*a07);
+  a43=(a43-a45);
+  a31=(a31+a43);
+  a31=(-a31);
+  if (res[0]!=0) res[0][47]=a31;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f137(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17847,7 +36894,7 @@ static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f63(arg, res, iw, w, mem);
+  return casadi_f138(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac_alloc_mem(void) {
@@ -17912,7 +36959,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_pos_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -17933,8 +36980,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_e_reset_impact_slip_pos:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact_slip_pos:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18168,7 +37215,7 @@ static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f64(arg, res, iw, w, mem);
+  return casadi_f139(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_alloc_mem(void) {
@@ -18254,8 +37301,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_reset_impact_slip_pos_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_impact_slip_pos_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19209,7 +38256,7 @@ static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f65(arg, res, iw, w, mem);
+  return casadi_f140(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac_alloc_mem(void) {
@@ -19295,8 +38342,3002 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_e_guard_motor_phase_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_impact_slip_pos_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f141(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_slip_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_pos_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=CLIMB_R(1.);
+  a05=casadi_sq(a03);
+  a04=(a04+a05);
+  a05=arg[1][3];
+  a06=(a05*a01);
+  a07=CLIMB_F(cos)(a00);
+  a08=(a06*a07);
+  a09=arg[1][4];
+  a10=(a09*a02);
+  a11=arg[1][10];
+  a12=arg[0][6];
+  a13=CLIMB_F(sin)(a12);
+  a11=(a11*a13);
+  a13=CLIMB_F(cos)(a11);
+  a14=(a07*a13);
+  a00=CLIMB_F(sin)(a00);
+  a11=CLIMB_F(sin)(a11);
+  a15=(a00*a11);
+  a14=(a14-a15);
+  a14=(a10*a14);
+  a08=(a08-a14);
+  a14=arg[1][2];
+  a15=(a14*a02);
+  a16=(a15*a07);
+  a08=(a08+a16);
+  a16=casadi_sq(a08);
+  a04=(a04+a16);
+  a04=CLIMB_F(sqrt)(a04);
+  a16=(a03/a04);
+  a17=arg[0][5];
+  a18=(a17*a08);
+  a19=arg[0][3];
+  a20=(a19*a03);
+  a18=(a18+a20);
+  a20=(a16*a18);
+  a21=(a08/a04);
+  a22=arg[1][5];
+  a23=arg[1][6];
+  a22=(a22+a23);
+  a05=casadi_sq(a05);
+  a05=(a05*a01);
+  a22=(a22+a05);
+  a05=casadi_sq(a09);
+  a05=(a05*a02);
+  a22=(a22+a05);
+  a05=casadi_sq(a14);
+  a05=(a05*a02);
+  a22=(a22+a05);
+  a05=-CLIMB_R(2.);
+  a05=(a05*a09);
+  a05=(a05*a14);
+  a05=(a05*a02);
+  a05=(a05*a13);
+  a22=(a22+a05);
+  a05=(a17*a22);
+  a19=(a19*a08);
+  a05=(a05+a19);
+  a19=arg[0][4];
+  a06=(a06*a00);
+  a13=(a00*a13);
+  a07=(a07*a11);
+  a13=(a13+a07);
+  a10=(a10*a13);
+  a06=(a06-a10);
+  a15=(a15*a00);
+  a06=(a06+a15);
+  a15=(a19*a06);
+  a05=(a05+a15);
+  a15=(a21*a05);
+  a20=(a20+a15);
+  a15=(a08*a16);
+  a00=(a22*a21);
+  a15=(a15+a00);
+  a00=(a15*a16);
+  a08=(a08-a00);
+  a00=-CLIMB_R(1.);
+  a10=casadi_sq(a16);
+  a10=(a00+a10);
+  a00=(a00/a04);
+  a13=(a16*a00);
+  a07=casadi_sq(a13);
+  a11=casadi_sq(a10);
+  a07=(a07+a11);
+  a11=arg[1][11];
+  a02=casadi_sq(a11);
+  a07=(a07+a02);
+  a02=(a16*a21);
+  a14=casadi_sq(a02);
+  a07=(a07+a14);
+  a07=CLIMB_F(sqrt)(a07);
+  a10=(a10/a07);
+  a14=(a08*a10);
+  a09=(a15*a00);
+  a13=(a13/a07);
+  a01=(a09*a13);
+  a14=(a14-a01);
+  a11=(a11/a07);
+  a01=(a06*a11);
+  a14=(a14-a01);
+  a01=(a15*a21);
+  a22=(a22-a01);
+  a02=(a02/a07);
+  a01=(a22*a02);
+  a14=(a14+a01);
+  a01=(a14*a10);
+  a08=(a08-a01);
+  a01=(a14*a13);
+  a09=(a09+a01);
+  a01=(a06*a21);
+  a00=(a01*a00);
+  a21=(a01*a21);
+  a21=(a06-a21);
+  a23=(a21*a02);
+  a24=(a00*a13);
+  a25=(a01*a16);
+  a26=(a25*a10);
+  a24=(a24+a26);
+  a26=(a03*a11);
+  a24=(a24+a26);
+  a23=(a23-a24);
+  a13=(a23*a13);
+  a00=(a00+a13);
+  a13=casadi_sq(a00);
+  a24=(a23*a10);
+  a25=(a25+a24);
+  a24=casadi_sq(a25);
+  a13=(a13+a24);
+  a24=(a23*a11);
+  a24=(a03+a24);
+  a26=casadi_sq(a24);
+  a13=(a13+a26);
+  a26=(a23*a02);
+  a21=(a21-a26);
+  a26=casadi_sq(a21);
+  a13=(a13+a26);
+  a13=CLIMB_F(sqrt)(a13);
+  a00=(a00/a13);
+  a26=(a09*a00);
+  a25=(a25/a13);
+  a27=(a08*a25);
+  a26=(a26-a27);
+  a27=(a14*a11);
+  a27=(a06+a27);
+  a24=(a24/a13);
+  a28=(a27*a24);
+  a26=(a26+a28);
+  a28=(a14*a02);
+  a22=(a22-a28);
+  a21=(a21/a13);
+  a28=(a22*a21);
+  a26=(a26+a28);
+  a28=(a26*a25);
+  a08=(a08+a28);
+  a00=(a26*a00);
+  a00=(a00-a09);
+  a00=casadi_sq(a00);
+  a09=casadi_sq(a08);
+  a00=(a00+a09);
+  a09=(a26*a24);
+  a27=(a27-a09);
+  a09=casadi_sq(a27);
+  a00=(a00+a09);
+  a09=(a26*a21);
+  a22=(a22-a09);
+  a09=casadi_sq(a22);
+  a00=(a00+a09);
+  a00=CLIMB_F(sqrt)(a00);
+  a08=(a08/a00);
+  a08=(a08*a18);
+  a27=(a27/a00);
+  a17=(a17*a06);
+  a19=(a19*a03);
+  a17=(a17+a19);
+  a27=(a27*a17);
+  a08=(a08+a27);
+  a22=(a22/a00);
+  a22=(a22*a05);
+  a08=(a08+a22);
+  a08=(a08/a00);
+  a15=(a15*a08);
+  a20=(a20-a15);
+  a24=(a24*a17);
+  a25=(a25*a18);
+  a24=(a24-a25);
+  a21=(a21*a05);
+  a24=(a24+a21);
+  a26=(a26*a08);
+  a24=(a24-a26);
+  a24=(a24/a13);
+  a01=(a01*a24);
+  a20=(a20-a01);
+  a10=(a10*a18);
+  a11=(a11*a17);
+  a10=(a10-a11);
+  a02=(a02*a05);
+  a10=(a10+a02);
+  a14=(a14*a08);
+  a10=(a10-a14);
+  a23=(a23*a24);
+  a10=(a10-a23);
+  a10=(a10/a07);
+  a16=(a16*a10);
+  a20=(a20+a16);
+  a20=(a20/a04);
+  a20=(-a20);
+  if (res[0]!=0) res[0][3]=a20;
+  if (res[0]!=0) res[0][4]=a24;
+  a08=(-a08);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=CLIMB_R(3.1415926535897931e+00);
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f142(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_pos_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_pos_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  casadi_real a108;
+  a000=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a000;
+  a001=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a001;
+  if (res[0]!=0) res[0][2]=a001;
+  if (res[0]!=0) res[0][3]=a001;
+  if (res[0]!=0) res[0][4]=a001;
+  if (res[0]!=0) res[0][5]=a001;
+  if (res[0]!=0) res[0][6]=a001;
+  if (res[0]!=0) res[0][7]=a001;
+  a002=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a002;
+  if (res[0]!=0) res[0][9]=a001;
+  if (res[0]!=0) res[0][10]=a001;
+  if (res[0]!=0) res[0][11]=a001;
+  if (res[0]!=0) res[0][12]=a001;
+  if (res[0]!=0) res[0][13]=a001;
+  if (res[0]!=0) res[0][14]=a001;
+  if (res[0]!=0) res[0][15]=a001;
+  if (res[0]!=0) res[0][16]=a000;
+  a003=arg[1][0];
+  a004=arg[1][1];
+  a005=(a003+a004);
+  a006=casadi_sq(a005);
+  a006=(a002+a006);
+  a007=arg[1][3];
+  a008=(a007*a003);
+  a009=arg[0][2];
+  a010=CLIMB_F(cos)(a009);
+  a011=(a008*a010);
+  a012=arg[1][4];
+  a013=(a012*a004);
+  a014=arg[1][10];
+  a015=arg[0][6];
+  a016=CLIMB_F(sin)(a015);
+  a016=(a014*a016);
+  a017=CLIMB_F(cos)(a016);
+  a018=(a010*a017);
+  a009=CLIMB_F(sin)(a009);
+  a016=CLIMB_F(sin)(a016);
+  a019=(a009*a016);
+  a018=(a018-a019);
+  a019=(a013*a018);
+  a011=(a011-a019);
+  a019=arg[1][2];
+  a020=(a019*a004);
+  a021=(a020*a010);
+  a011=(a011+a021);
+  a021=casadi_sq(a011);
+  a006=(a006+a021);
+  a006=CLIMB_F(sqrt)(a006);
+  a021=(a005/a006);
+  a022=arg[0][5];
+  a023=(a009*a017);
+  a010=(a010*a016);
+  a023=(a023+a010);
+  a010=(a013*a023);
+  a008=(a008*a009);
+  a024=(a010-a008);
+  a020=(a020*a009);
+  a024=(a024-a020);
+  a009=(a022*a024);
+  a025=(a021*a009);
+  a026=(a022*a011);
+  a027=arg[0][3];
+  a028=(a027*a005);
+  a028=(a026+a028);
+  a029=(a021/a006);
+  a030=(a011+a011);
+  a031=(a030*a024);
+  a032=(a006+a006);
+  a031=(a031/a032);
+  a033=(a029*a031);
+  a034=(a028*a033);
+  a025=(a025-a034);
+  a034=arg[1][5];
+  a035=arg[1][6];
+  a034=(a034+a035);
+  a007=casadi_sq(a007);
+  a007=(a007*a003);
+  a034=(a034+a007);
+  a007=casadi_sq(a012);
+  a007=(a007*a004);
+  a034=(a034+a007);
+  a007=casadi_sq(a019);
+  a007=(a007*a004);
+  a034=(a034+a007);
+  a007=-CLIMB_R(2.);
+  a007=(a007*a012);
+  a007=(a007*a019);
+  a007=(a007*a004);
+  a017=(a007*a017);
+  a034=(a034+a017);
+  a017=(a022*a034);
+  a004=(a027*a011);
+  a017=(a017+a004);
+  a004=arg[0][4];
+  a008=(a008-a010);
+  a008=(a008+a020);
+  a020=(a004*a008);
+  a017=(a017+a020);
+  a020=(a024/a006);
+  a010=(a011/a006);
+  a019=(a010/a006);
+  a012=(a019*a031);
+  a020=(a020-a012);
+  a012=(a017*a020);
+  a003=(a027*a024);
+  a035=(a004*a011);
+  a003=(a003+a035);
+  a035=(a010*a003);
+  a012=(a012+a035);
+  a025=(a025+a012);
+  a012=(a011*a021);
+  a035=(a034*a010);
+  a012=(a012+a035);
+  a035=(a012*a021);
+  a035=(a011-a035);
+  a036=casadi_sq(a021);
+  a036=(a000+a036);
+  a000=(a000/a006);
+  a037=(a021*a000);
+  a038=casadi_sq(a037);
+  a039=casadi_sq(a036);
+  a038=(a038+a039);
+  a039=arg[1][11];
+  a040=casadi_sq(a039);
+  a038=(a038+a040);
+  a040=(a021*a010);
+  a041=casadi_sq(a040);
+  a038=(a038+a041);
+  a038=CLIMB_F(sqrt)(a038);
+  a041=(a036/a038);
+  a042=(a035*a041);
+  a043=(a012*a000);
+  a044=(a037/a038);
+  a045=(a043*a044);
+  a042=(a042-a045);
+  a039=(a039/a038);
+  a045=(a008*a039);
+  a042=(a042-a045);
+  a045=(a012*a010);
+  a045=(a034-a045);
+  a046=(a040/a038);
+  a047=(a045*a046);
+  a042=(a042+a047);
+  a047=(a042*a041);
+  a047=(a035-a047);
+  a048=(a042*a044);
+  a048=(a043+a048);
+  a049=(a008*a010);
+  a050=(a049*a000);
+  a051=(a049*a010);
+  a051=(a008-a051);
+  a052=(a051*a046);
+  a053=(a050*a044);
+  a054=(a049*a021);
+  a055=(a054*a041);
+  a053=(a053+a055);
+  a055=(a005*a039);
+  a053=(a053+a055);
+  a052=(a052-a053);
+  a053=(a052*a044);
+  a053=(a050+a053);
+  a055=casadi_sq(a053);
+  a056=(a052*a041);
+  a056=(a054+a056);
+  a057=casadi_sq(a056);
+  a055=(a055+a057);
+  a057=(a052*a039);
+  a057=(a005+a057);
+  a058=casadi_sq(a057);
+  a055=(a055+a058);
+  a058=(a052*a046);
+  a058=(a051-a058);
+  a059=casadi_sq(a058);
+  a055=(a055+a059);
+  a055=CLIMB_F(sqrt)(a055);
+  a059=(a053/a055);
+  a060=(a048*a059);
+  a061=(a056/a055);
+  a062=(a047*a061);
+  a060=(a060-a062);
+  a062=(a042*a039);
+  a062=(a008+a062);
+  a063=(a057/a055);
+  a064=(a062*a063);
+  a060=(a060+a064);
+  a064=(a042*a046);
+  a064=(a045-a064);
+  a065=(a058/a055);
+  a066=(a064*a065);
+  a060=(a060+a066);
+  a066=(a060*a061);
+  a066=(a047+a066);
+  a067=(a060*a059);
+  a067=(a067-a048);
+  a068=casadi_sq(a067);
+  a069=casadi_sq(a066);
+  a068=(a068+a069);
+  a069=(a060*a063);
+  a069=(a062-a069);
+  a070=casadi_sq(a069);
+  a068=(a068+a070);
+  a070=(a060*a065);
+  a070=(a064-a070);
+  a071=casadi_sq(a070);
+  a068=(a068+a071);
+  a068=CLIMB_F(sqrt)(a068);
+  a071=(a066/a068);
+  a072=(a071*a028);
+  a073=(a069/a068);
+  a074=(a022*a008);
+  a075=(a004*a005);
+  a074=(a074+a075);
+  a075=(a073*a074);
+  a072=(a072+a075);
+  a075=(a070/a068);
+  a076=(a075*a017);
+  a072=(a072+a076);
+  a072=(a072/a068);
+  a076=(a021*a024);
+  a077=(a011*a033);
+  a076=(a076-a077);
+  a077=(a034*a020);
+  a076=(a076+a077);
+  a077=(a072*a076);
+  a078=(a021*a076);
+  a079=(a012*a033);
+  a078=(a078-a079);
+  a024=(a024-a078);
+  a078=(a041*a024);
+  a079=(a021+a021);
+  a080=(a079*a033);
+  a081=(a080/a038);
+  a082=(a041/a038);
+  a040=(a040+a040);
+  a083=(a021*a020);
+  a084=(a010*a033);
+  a083=(a083-a084);
+  a084=(a040*a083);
+  a037=(a037+a037);
+  a085=(a000*a033);
+  a086=(a000/a006);
+  a087=(a086*a031);
+  a088=(a021*a087);
+  a085=(a085+a088);
+  a088=(a037*a085);
+  a036=(a036+a036);
+  a080=(a036*a080);
+  a088=(a088+a080);
+  a084=(a084-a088);
+  a088=(a038+a038);
+  a084=(a084/a088);
+  a080=(a082*a084);
+  a081=(a081+a080);
+  a080=(a035*a081);
+  a078=(a078-a080);
+  a080=(a000*a076);
+  a089=(a012*a087);
+  a080=(a080-a089);
+  a089=(a044*a080);
+  a085=(a085/a038);
+  a090=(a044/a038);
+  a091=(a090*a084);
+  a085=(a085+a091);
+  a091=(a043*a085);
+  a089=(a089-a091);
+  a078=(a078-a089);
+  a089=(a039*a011);
+  a091=(a039/a038);
+  a092=(a091*a084);
+  a093=(a008*a092);
+  a089=(a089-a093);
+  a078=(a078-a089);
+  a083=(a083/a038);
+  a089=(a046/a038);
+  a093=(a089*a084);
+  a083=(a083-a093);
+  a093=(a045*a083);
+  a076=(a010*a076);
+  a094=(a012*a020);
+  a076=(a076+a094);
+  a094=(a046*a076);
+  a093=(a093-a094);
+  a078=(a078+a093);
+  a093=(a041*a078);
+  a094=(a042*a081);
+  a093=(a093-a094);
+  a024=(a024-a093);
+  a093=(a044*a078);
+  a094=(a042*a085);
+  a093=(a093-a094);
+  a080=(a080+a093);
+  a093=(a059*a080);
+  a094=(a010*a011);
+  a095=(a008*a020);
+  a095=(a094+a095);
+  a096=(a000*a095);
+  a087=(a049*a087);
+  a096=(a096-a087);
+  a087=(a010*a095);
+  a020=(a049*a020);
+  a087=(a087+a020);
+  a087=(a011-a087);
+  a020=(a046*a087);
+  a097=(a051*a083);
+  a020=(a020+a097);
+  a097=(a044*a096);
+  a098=(a050*a085);
+  a097=(a097-a098);
+  a098=(a021*a095);
+  a099=(a049*a033);
+  a098=(a098-a099);
+  a099=(a041*a098);
+  a100=(a054*a081);
+  a099=(a099-a100);
+  a097=(a097+a099);
+  a099=(a005*a092);
+  a097=(a097-a099);
+  a020=(a020-a097);
+  a097=(a044*a020);
+  a085=(a052*a085);
+  a097=(a097-a085);
+  a096=(a096+a097);
+  a097=(a096/a055);
+  a085=(a059/a055);
+  a053=(a053+a053);
+  a096=(a053*a096);
+  a056=(a056+a056);
+  a099=(a041*a020);
+  a100=(a052*a081);
+  a099=(a099-a100);
+  a098=(a098+a099);
+  a099=(a056*a098);
+  a096=(a096+a099);
+  a057=(a057+a057);
+  a099=(a039*a020);
+  a100=(a052*a092);
+  a099=(a099-a100);
+  a100=(a057*a099);
+  a096=(a096+a100);
+  a058=(a058+a058);
+  a100=(a046*a020);
+  a101=(a052*a083);
+  a100=(a100+a101);
+  a087=(a087-a100);
+  a100=(a058*a087);
+  a096=(a096+a100);
+  a100=(a055+a055);
+  a096=(a096/a100);
+  a101=(a085*a096);
+  a097=(a097-a101);
+  a101=(a048*a097);
+  a093=(a093+a101);
+  a101=(a061*a024);
+  a098=(a098/a055);
+  a102=(a061/a055);
+  a103=(a102*a096);
+  a098=(a098-a103);
+  a103=(a047*a098);
+  a101=(a101+a103);
+  a093=(a093-a101);
+  a101=(a039*a078);
+  a103=(a042*a092);
+  a101=(a101-a103);
+  a101=(a011+a101);
+  a103=(a063*a101);
+  a099=(a099/a055);
+  a104=(a063/a055);
+  a105=(a104*a096);
+  a099=(a099-a105);
+  a105=(a062*a099);
+  a103=(a103+a105);
+  a093=(a093+a103);
+  a087=(a087/a055);
+  a103=(a065/a055);
+  a105=(a103*a096);
+  a087=(a087-a105);
+  a105=(a064*a087);
+  a106=(a046*a078);
+  a107=(a042*a083);
+  a106=(a106+a107);
+  a076=(a076+a106);
+  a106=(a065*a076);
+  a105=(a105-a106);
+  a093=(a093+a105);
+  a105=(a061*a093);
+  a106=(a060*a098);
+  a105=(a105+a106);
+  a024=(a024+a105);
+  a105=(a024/a068);
+  a106=(a071/a068);
+  a067=(a067+a067);
+  a107=(a059*a093);
+  a097=(a060*a097);
+  a107=(a107+a097);
+  a107=(a107-a080);
+  a107=(a067*a107);
+  a066=(a066+a066);
+  a024=(a066*a024);
+  a107=(a107+a024);
+  a069=(a069+a069);
+  a024=(a063*a093);
+  a080=(a060*a099);
+  a024=(a024+a080);
+  a101=(a101-a024);
+  a024=(a069*a101);
+  a107=(a107+a024);
+  a070=(a070+a070);
+  a024=(a065*a093);
+  a080=(a060*a087);
+  a024=(a024+a080);
+  a076=(a076+a024);
+  a024=(a070*a076);
+  a107=(a107-a024);
+  a024=(a068+a068);
+  a107=(a107/a024);
+  a080=(a106*a107);
+  a105=(a105-a080);
+  a105=(a028*a105);
+  a080=(a071*a009);
+  a105=(a105+a080);
+  a101=(a101/a068);
+  a080=(a073/a068);
+  a097=(a080*a107);
+  a101=(a101-a097);
+  a101=(a074*a101);
+  a097=(a073*a026);
+  a101=(a101+a097);
+  a105=(a105+a101);
+  a101=(a075*a003);
+  a076=(a076/a068);
+  a097=(a075/a068);
+  a108=(a097*a107);
+  a076=(a076+a108);
+  a076=(a017*a076);
+  a101=(a101-a076);
+  a105=(a105+a101);
+  a105=(a105/a068);
+  a101=(a072/a068);
+  a107=(a101*a107);
+  a105=(a105-a107);
+  a107=(a012*a105);
+  a077=(a077+a107);
+  a025=(a025-a077);
+  a077=(a063*a074);
+  a107=(a061*a028);
+  a077=(a077-a107);
+  a107=(a065*a017);
+  a077=(a077+a107);
+  a107=(a060*a072);
+  a077=(a077-a107);
+  a077=(a077/a055);
+  a095=(a077*a095);
+  a099=(a074*a099);
+  a107=(a063*a026);
+  a099=(a099+a107);
+  a098=(a028*a098);
+  a107=(a061*a009);
+  a098=(a098+a107);
+  a099=(a099-a098);
+  a087=(a017*a087);
+  a098=(a065*a003);
+  a087=(a087+a098);
+  a099=(a099+a087);
+  a093=(a072*a093);
+  a087=(a060*a105);
+  a093=(a093+a087);
+  a099=(a099-a093);
+  a099=(a099/a055);
+  a093=(a077/a055);
+  a096=(a093*a096);
+  a099=(a099-a096);
+  a096=(a049*a099);
+  a095=(a095+a096);
+  a025=(a025-a095);
+  a009=(a041*a009);
+  a081=(a028*a081);
+  a009=(a009-a081);
+  a026=(a039*a026);
+  a092=(a074*a092);
+  a026=(a026-a092);
+  a009=(a009-a026);
+  a083=(a017*a083);
+  a003=(a046*a003);
+  a083=(a083+a003);
+  a009=(a009+a083);
+  a078=(a072*a078);
+  a083=(a042*a105);
+  a078=(a078+a083);
+  a009=(a009-a078);
+  a020=(a077*a020);
+  a078=(a052*a099);
+  a020=(a020+a078);
+  a009=(a009-a020);
+  a009=(a009/a038);
+  a020=(a041*a028);
+  a078=(a039*a074);
+  a020=(a020-a078);
+  a078=(a046*a017);
+  a020=(a020+a078);
+  a078=(a042*a072);
+  a020=(a020-a078);
+  a078=(a052*a077);
+  a020=(a020-a078);
+  a020=(a020/a038);
+  a078=(a020/a038);
+  a084=(a078*a084);
+  a009=(a009-a084);
+  a009=(a021*a009);
+  a033=(a020*a033);
+  a009=(a009-a033);
+  a025=(a025+a009);
+  a025=(a025/a006);
+  a009=(a021*a028);
+  a033=(a010*a017);
+  a009=(a009+a033);
+  a033=(a012*a072);
+  a009=(a009-a033);
+  a033=(a049*a077);
+  a009=(a009-a033);
+  a033=(a021*a020);
+  a009=(a009+a033);
+  a009=(a009/a006);
+  a009=(a009/a006);
+  a031=(a009*a031);
+  a025=(a025-a031);
+  a025=(-a025);
+  if (res[0]!=0) res[0][17]=a025;
+  if (res[0]!=0) res[0][18]=a099;
+  a105=(-a105);
+  if (res[0]!=0) res[0][19]=a105;
+  if (res[0]!=0) res[0][20]=a001;
+  if (res[0]!=0) res[0][21]=a001;
+  if (res[0]!=0) res[0][22]=a001;
+  if (res[0]!=0) res[0][23]=a001;
+  a105=(a021*a005);
+  a105=(a105+a094);
+  a094=(a071*a005);
+  a099=(a075*a011);
+  a094=(a094+a099);
+  a094=(a094/a068);
+  a099=(a012*a094);
+  a105=(a105-a099);
+  a099=(a065*a011);
+  a025=(a061*a005);
+  a099=(a099-a025);
+  a025=(a060*a094);
+  a099=(a099-a025);
+  a099=(a099/a055);
+  a025=(a049*a099);
+  a105=(a105-a025);
+  a025=(a041*a005);
+  a031=(a046*a011);
+  a025=(a025+a031);
+  a031=(a042*a094);
+  a025=(a025-a031);
+  a031=(a052*a099);
+  a025=(a025-a031);
+  a025=(a025/a038);
+  a025=(a021*a025);
+  a105=(a105+a025);
+  a105=(a105/a006);
+  a105=(-a105);
+  if (res[0]!=0) res[0][24]=a105;
+  if (res[0]!=0) res[0][25]=a099;
+  a094=(-a094);
+  if (res[0]!=0) res[0][26]=a094;
+  if (res[0]!=0) res[0][27]=a001;
+  if (res[0]!=0) res[0][28]=a001;
+  if (res[0]!=0) res[0][29]=a001;
+  if (res[0]!=0) res[0][30]=a001;
+  a094=(a010*a008);
+  a099=(a073*a005);
+  a105=(a075*a008);
+  a099=(a099+a105);
+  a099=(a099/a068);
+  a105=(a012*a099);
+  a094=(a094-a105);
+  a105=(a063*a005);
+  a025=(a065*a008);
+  a105=(a105+a025);
+  a025=(a060*a099);
+  a105=(a105-a025);
+  a105=(a105/a055);
+  a025=(a049*a105);
+  a094=(a094-a025);
+  a025=(a046*a008);
+  a031=(a039*a005);
+  a025=(a025-a031);
+  a031=(a042*a099);
+  a025=(a025-a031);
+  a031=(a052*a105);
+  a025=(a025-a031);
+  a025=(a025/a038);
+  a025=(a021*a025);
+  a094=(a094+a025);
+  a094=(a094/a006);
+  a094=(-a094);
+  if (res[0]!=0) res[0][31]=a094;
+  if (res[0]!=0) res[0][32]=a105;
+  a099=(-a099);
+  if (res[0]!=0) res[0][33]=a099;
+  if (res[0]!=0) res[0][34]=a001;
+  if (res[0]!=0) res[0][35]=a001;
+  if (res[0]!=0) res[0][36]=a001;
+  if (res[0]!=0) res[0][37]=a001;
+  a099=(a021*a011);
+  a105=(a010*a034);
+  a099=(a099+a105);
+  a105=(a071*a011);
+  a094=(a073*a008);
+  a105=(a105+a094);
+  a094=(a075*a034);
+  a105=(a105+a094);
+  a105=(a105/a068);
+  a094=(a012*a105);
+  a099=(a099-a094);
+  a094=(a063*a008);
+  a025=(a061*a011);
+  a094=(a094-a025);
+  a025=(a065*a034);
+  a094=(a094+a025);
+  a025=(a060*a105);
+  a094=(a094-a025);
+  a094=(a094/a055);
+  a025=(a049*a094);
+  a099=(a099-a025);
+  a025=(a041*a011);
+  a031=(a039*a008);
+  a025=(a025-a031);
+  a031=(a046*a034);
+  a025=(a025+a031);
+  a031=(a042*a105);
+  a025=(a025-a031);
+  a031=(a052*a094);
+  a025=(a025-a031);
+  a025=(a025/a038);
+  a025=(a021*a025);
+  a099=(a099+a025);
+  a099=(a099/a006);
+  a099=(-a099);
+  if (res[0]!=0) res[0][38]=a099;
+  if (res[0]!=0) res[0][39]=a094;
+  a105=(-a105);
+  if (res[0]!=0) res[0][40]=a105;
+  if (res[0]!=0) res[0][41]=a001;
+  if (res[0]!=0) res[0][42]=a001;
+  if (res[0]!=0) res[0][43]=a001;
+  if (res[0]!=0) res[0][44]=a001;
+  a015=CLIMB_F(cos)(a015);
+  a014=(a014*a015);
+  a023=(a023*a014);
+  a023=(a013*a023);
+  a015=(a022*a023);
+  a001=(a021*a015);
+  a030=(a030*a023);
+  a030=(a030/a032);
+  a029=(a029*a030);
+  a032=(a028*a029);
+  a001=(a001-a032);
+  a032=(a023/a006);
+  a019=(a019*a030);
+  a032=(a032-a019);
+  a019=(a017*a032);
+  a027=(a027*a023);
+  a016=(a016*a014);
+  a007=(a007*a016);
+  a016=(a022*a007);
+  a027=(a027-a016);
+  a018=(a018*a014);
+  a013=(a013*a018);
+  a004=(a004*a013);
+  a027=(a027-a004);
+  a004=(a010*a027);
+  a019=(a019+a004);
+  a001=(a001+a019);
+  a019=(a021*a023);
+  a011=(a011*a029);
+  a019=(a019-a011);
+  a034=(a034*a032);
+  a011=(a010*a007);
+  a034=(a034-a011);
+  a019=(a019+a034);
+  a034=(a072*a019);
+  a011=(a021*a019);
+  a004=(a012*a029);
+  a011=(a011-a004);
+  a023=(a023-a011);
+  a011=(a041*a023);
+  a079=(a079*a029);
+  a004=(a079/a038);
+  a018=(a021*a032);
+  a014=(a010*a029);
+  a018=(a018-a014);
+  a040=(a040*a018);
+  a014=(a000*a029);
+  a086=(a086*a030);
+  a016=(a021*a086);
+  a014=(a014+a016);
+  a037=(a037*a014);
+  a036=(a036*a079);
+  a037=(a037+a036);
+  a040=(a040-a037);
+  a040=(a040/a088);
+  a082=(a082*a040);
+  a004=(a004+a082);
+  a035=(a035*a004);
+  a011=(a011-a035);
+  a035=(a000*a019);
+  a082=(a012*a086);
+  a035=(a035-a082);
+  a082=(a044*a035);
+  a014=(a014/a038);
+  a090=(a090*a040);
+  a014=(a014+a090);
+  a043=(a043*a014);
+  a082=(a082-a043);
+  a011=(a011-a082);
+  a082=(a039*a013);
+  a091=(a091*a040);
+  a043=(a008*a091);
+  a082=(a082+a043);
+  a011=(a011+a082);
+  a018=(a018/a038);
+  a089=(a089*a040);
+  a018=(a018-a089);
+  a045=(a045*a018);
+  a019=(a010*a019);
+  a089=(a012*a032);
+  a019=(a019+a089);
+  a007=(a007+a019);
+  a019=(a046*a007);
+  a045=(a045-a019);
+  a011=(a011+a045);
+  a045=(a041*a011);
+  a019=(a042*a004);
+  a045=(a045-a019);
+  a023=(a023-a045);
+  a045=(a044*a011);
+  a019=(a042*a014);
+  a045=(a045-a019);
+  a035=(a035+a045);
+  a045=(a059*a035);
+  a008=(a008*a032);
+  a019=(a010*a013);
+  a008=(a008-a019);
+  a000=(a000*a008);
+  a086=(a049*a086);
+  a000=(a000-a086);
+  a051=(a051*a018);
+  a010=(a010*a008);
+  a032=(a049*a032);
+  a010=(a010+a032);
+  a010=(a013+a010);
+  a032=(a046*a010);
+  a051=(a051-a032);
+  a032=(a044*a000);
+  a050=(a050*a014);
+  a032=(a032-a050);
+  a050=(a021*a008);
+  a086=(a049*a029);
+  a050=(a050-a086);
+  a086=(a041*a050);
+  a054=(a054*a004);
+  a086=(a086-a054);
+  a032=(a032+a086);
+  a005=(a005*a091);
+  a032=(a032-a005);
+  a051=(a051-a032);
+  a044=(a044*a051);
+  a014=(a052*a014);
+  a044=(a044-a014);
+  a000=(a000+a044);
+  a044=(a000/a055);
+  a053=(a053*a000);
+  a000=(a041*a051);
+  a014=(a052*a004);
+  a000=(a000-a014);
+  a050=(a050+a000);
+  a056=(a056*a050);
+  a053=(a053+a056);
+  a056=(a039*a051);
+  a000=(a052*a091);
+  a056=(a056-a000);
+  a057=(a057*a056);
+  a053=(a053+a057);
+  a057=(a046*a051);
+  a000=(a052*a018);
+  a057=(a057+a000);
+  a010=(a010+a057);
+  a058=(a058*a010);
+  a053=(a053-a058);
+  a053=(a053/a100);
+  a085=(a085*a053);
+  a044=(a044-a085);
+  a048=(a048*a044);
+  a045=(a045+a048);
+  a048=(a061*a023);
+  a050=(a050/a055);
+  a102=(a102*a053);
+  a050=(a050-a102);
+  a047=(a047*a050);
+  a048=(a048+a047);
+  a045=(a045-a048);
+  a048=(a039*a011);
+  a047=(a042*a091);
+  a048=(a048-a047);
+  a048=(a048-a013);
+  a047=(a063*a048);
+  a056=(a056/a055);
+  a104=(a104*a053);
+  a056=(a056-a104);
+  a062=(a062*a056);
+  a047=(a047+a062);
+  a045=(a045+a047);
+  a047=(a046*a011);
+  a062=(a042*a018);
+  a047=(a047+a062);
+  a007=(a007+a047);
+  a047=(a065*a007);
+  a010=(a010/a055);
+  a103=(a103*a053);
+  a010=(a010+a103);
+  a064=(a064*a010);
+  a047=(a047+a064);
+  a045=(a045-a047);
+  a047=(a061*a045);
+  a064=(a060*a050);
+  a047=(a047+a064);
+  a023=(a023+a047);
+  a047=(a023/a068);
+  a059=(a059*a045);
+  a044=(a060*a044);
+  a059=(a059+a044);
+  a059=(a059-a035);
+  a067=(a067*a059);
+  a066=(a066*a023);
+  a067=(a067+a066);
+  a066=(a063*a045);
+  a023=(a060*a056);
+  a066=(a066+a023);
+  a048=(a048-a066);
+  a069=(a069*a048);
+  a067=(a067+a069);
+  a069=(a065*a045);
+  a066=(a060*a010);
+  a069=(a069-a066);
+  a007=(a007+a069);
+  a070=(a070*a007);
+  a067=(a067-a070);
+  a067=(a067/a024);
+  a106=(a106*a067);
+  a047=(a047-a106);
+  a047=(a028*a047);
+  a071=(a071*a015);
+  a047=(a047+a071);
+  a048=(a048/a068);
+  a080=(a080*a067);
+  a048=(a048-a080);
+  a048=(a074*a048);
+  a022=(a022*a013);
+  a073=(a073*a022);
+  a048=(a048-a073);
+  a047=(a047+a048);
+  a075=(a075*a027);
+  a007=(a007/a068);
+  a097=(a097*a067);
+  a007=(a007+a097);
+  a007=(a017*a007);
+  a075=(a075-a007);
+  a047=(a047+a075);
+  a047=(a047/a068);
+  a101=(a101*a067);
+  a047=(a047-a101);
+  a012=(a012*a047);
+  a034=(a034+a012);
+  a001=(a001-a034);
+  a008=(a077*a008);
+  a056=(a074*a056);
+  a063=(a063*a022);
+  a056=(a056-a063);
+  a050=(a028*a050);
+  a061=(a061*a015);
+  a050=(a050+a061);
+  a056=(a056-a050);
+  a065=(a065*a027);
+  a010=(a017*a010);
+  a065=(a065-a010);
+  a056=(a056+a065);
+  a045=(a072*a045);
+  a060=(a060*a047);
+  a045=(a045+a060);
+  a056=(a056-a045);
+  a056=(a056/a055);
+  a093=(a093*a053);
+  a056=(a056-a093);
+  a049=(a049*a056);
+  a008=(a008+a049);
+  a001=(a001-a008);
+  a041=(a041*a015);
+  a028=(a028*a004);
+  a041=(a041-a028);
+  a074=(a074*a091);
+  a039=(a039*a022);
+  a074=(a074+a039);
+  a041=(a041+a074);
+  a017=(a017*a018);
+  a046=(a046*a027);
+  a017=(a017+a046);
+  a041=(a041+a017);
+  a072=(a072*a011);
+  a042=(a042*a047);
+  a072=(a072+a042);
+  a041=(a041-a072);
+  a077=(a077*a051);
+  a052=(a052*a056);
+  a077=(a077+a052);
+  a041=(a041-a077);
+  a041=(a041/a038);
+  a078=(a078*a040);
+  a041=(a041-a078);
+  a021=(a021*a041);
+  a020=(a020*a029);
+  a021=(a021-a020);
+  a001=(a001+a021);
+  a001=(a001/a006);
+  a009=(a009*a030);
+  a001=(a001-a009);
+  a001=(-a001);
+  if (res[0]!=0) res[0][45]=a001;
+  if (res[0]!=0) res[0][46]=a056;
+  a047=(-a047);
+  if (res[0]!=0) res[0][47]=a047;
+  if (res[0]!=0) res[0][48]=a002;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f143(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_slip_pos_reverses_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f144(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_pos_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_pos_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_slip_pos_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_pos_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_pos_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_pos_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_pos_reverses:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=arg[1][5];
+  a05=arg[1][6];
+  a04=(a04+a05);
+  a05=arg[1][3];
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1][4];
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1][2];
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-CLIMB_R(2.);
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a09=(a09*a11);
+  a11=CLIMB_F(cos)(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=CLIMB_F(sin)(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a12=(a01*a11);
+  a00=CLIMB_F(cos)(a00);
+  a09=CLIMB_F(sin)(a09);
+  a13=(a00*a09);
+  a12=(a12+a13);
+  a12=(a06*a12);
+  a08=(a08-a12);
+  a07=(a07*a02);
+  a02=(a07*a01);
+  a08=(a08+a02);
+  a02=casadi_sq(a08);
+  a02=(a04-a02);
+  a12=(a03*a02);
+  a05=(a05*a00);
+  a11=(a00*a11);
+  a01=(a01*a09);
+  a11=(a11-a01);
+  a06=(a06*a11);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a12=(a12-a00);
+  a02=(a02/a12);
+  a00=arg[0][4];
+  a06=arg[1][11];
+  a11=(a00/a06);
+  a01=casadi_sq(a05);
+  a04=(a04-a01);
+  a04=(a04/a12);
+  a01=(a05*a08);
+  a01=(a01/a12);
+  a09=(a01/a06);
+  a09=(a04+a09);
+  a11=(a11/a09);
+  a13=(a02/a06);
+  a13=(a01+a13);
+  a13=(a00*a13);
+  a13=(a13/a09);
+  a14=arg[0][3];
+  a13=(a13-a14);
+  a15=(a06*a01);
+  a15=(a02-a15);
+  a16=(a13/a15);
+  a11=(a11-a16);
+  a02=(a02*a11);
+  a02=(a02-a14);
+  a09=(a00/a09);
+  a06=(a06*a13);
+  a06=(a06/a15);
+  a09=(a09+a06);
+  a01=(a01*a09);
+  a02=(a02+a01);
+  if (res[0]!=0) res[0][3]=a02;
+  a05=(a08*a05);
+  a05=(a05/a12);
+  a05=(a05*a11);
+  a00=(a00-a05);
+  a04=(a04*a09);
+  a00=(a00-a04);
+  if (res[0]!=0) res[0][4]=a00;
+  a00=arg[0][5];
+  a07=(a07/a12);
+  a07=(a07*a11);
+  a00=(a00+a07);
+  a03=(a03*a08);
+  a03=(a03/a12);
+  a03=(a03*a09);
+  a00=(a00+a03);
+  a00=(-a00);
+  if (res[0]!=0) res[0][5]=a00;
+  a00=CLIMB_R(3.1415926535897931e+00);
+  a00=(a00+a10);
+  if (res[0]!=0) res[0][6]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f145(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_pos_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_pos_reverses_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[0][4];
+  a04=arg[1][11];
+  a05=(a03/a04);
+  a06=arg[1][0];
+  a07=arg[1][1];
+  a08=(a06+a07);
+  a09=arg[1][5];
+  a10=arg[1][6];
+  a09=(a09+a10);
+  a10=arg[1][3];
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1][4];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1][2];
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-CLIMB_R(2.);
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1][10];
+  a15=arg[0][6];
+  a16=CLIMB_F(sin)(a15);
+  a16=(a14*a16);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a13*a17);
+  a09=(a09+a18);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0][2];
+  a18=CLIMB_F(cos)(a06);
+  a19=(a10*a18);
+  a11=(a11*a07);
+  a20=(a18*a17);
+  a06=CLIMB_F(sin)(a06);
+  a16=CLIMB_F(sin)(a16);
+  a21=(a06*a16);
+  a20=(a20-a21);
+  a21=(a11*a20);
+  a19=(a19-a21);
+  a12=(a12*a07);
+  a07=(a12*a18);
+  a19=(a19+a07);
+  a07=casadi_sq(a19);
+  a21=(a09-a07);
+  a10=(a10*a06);
+  a17=(a06*a17);
+  a18=(a18*a16);
+  a17=(a17+a18);
+  a18=(a11*a17);
+  a22=(a10-a18);
+  a12=(a12*a06);
+  a22=(a22+a12);
+  a06=casadi_sq(a22);
+  a09=(a09-a06);
+  a06=(a08*a09);
+  a23=(a08*a19);
+  a24=(a19*a23);
+  a06=(a06-a24);
+  a21=(a21/a06);
+  a24=(a19*a22);
+  a24=(a24/a06);
+  a25=(a24/a04);
+  a25=(a21+a25);
+  a05=(a05/a25);
+  a09=(a09/a06);
+  a26=(a09/a04);
+  a26=(a24+a26);
+  a27=(a03*a26);
+  a27=(a27/a25);
+  a28=arg[0][3];
+  a28=(a27-a28);
+  a29=(a04*a24);
+  a29=(a09-a29);
+  a30=(a28/a29);
+  a31=(a05-a30);
+  a32=(a09/a06);
+  a33=(a22+a22);
+  a34=(a33*a19);
+  a35=(a08*a34);
+  a18=(a18-a10);
+  a18=(a18-a12);
+  a12=(a23*a18);
+  a10=(a08*a18);
+  a36=(a19*a10);
+  a12=(a12+a36);
+  a35=(a35+a12);
+  a12=(a32*a35);
+  a34=(a34/a06);
+  a12=(a12-a34);
+  a34=(a31*a12);
+  a05=(a05/a25);
+  a36=(a21/a06);
+  a37=(a36*a35);
+  a38=(a19+a19);
+  a39=(a38*a18);
+  a39=(a39/a06);
+  a37=(a37-a39);
+  a18=(a22*a18);
+  a39=(a18+a07);
+  a39=(a39/a06);
+  a40=(a24/a06);
+  a41=(a40*a35);
+  a39=(a39+a41);
+  a41=(a39/a04);
+  a41=(a37+a41);
+  a42=(a05*a41);
+  a43=(a12/a04);
+  a43=(a39+a43);
+  a43=(a03*a43);
+  a43=(a43/a25);
+  a27=(a27/a25);
+  a44=(a27*a41);
+  a43=(a43-a44);
+  a44=(a43/a29);
+  a30=(a30/a29);
+  a45=(a04*a39);
+  a12=(a12-a45);
+  a45=(a30*a12);
+  a44=(a44-a45);
+  a42=(a42+a44);
+  a44=(a09*a42);
+  a34=(a34-a44);
+  a44=(a03/a25);
+  a28=(a04*a28);
+  a28=(a28/a29);
+  a45=(a44+a28);
+  a39=(a45*a39);
+  a43=(a04*a43);
+  a43=(a43/a29);
+  a28=(a28/a29);
+  a12=(a28*a12);
+  a43=(a43-a12);
+  a44=(a44/a25);
+  a41=(a44*a41);
+  a43=(a43-a41);
+  a41=(a24*a43);
+  a39=(a39+a41);
+  a34=(a34+a39);
+  if (res[0]!=0) res[0][17]=a34;
+  a07=(a07+a18);
+  a07=(a07/a06);
+  a18=(a22*a19);
+  a18=(a18/a06);
+  a34=(a18/a06);
+  a39=(a34*a35);
+  a07=(a07+a39);
+  a07=(a31*a07);
+  a39=(a18*a42);
+  a07=(a07-a39);
+  a37=(a45*a37);
+  a39=(a21*a43);
+  a37=(a37+a39);
+  a07=(a07+a37);
+  a07=(-a07);
+  if (res[0]!=0) res[0][18]=a07;
+  a10=(a10/a06);
+  a07=(a23/a06);
+  a37=(a07/a06);
+  a39=(a37*a35);
+  a10=(a10+a39);
+  a10=(a31*a10);
+  a42=(a07*a42);
+  a10=(a10-a42);
+  a42=(a08*a22);
+  a42=(a42/a06);
+  a39=(a42/a06);
+  a35=(a39*a35);
+  a35=(a07+a35);
+  a35=(a45*a35);
+  a43=(a42*a43);
+  a35=(a35+a43);
+  a10=(a10+a35);
+  a10=(-a10);
+  if (res[0]!=0) res[0][19]=a10;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a10=(a09/a29);
+  a10=(a10+a00);
+  a35=(a04/a29);
+  a43=(a24*a35);
+  a10=(a10-a43);
+  if (res[0]!=0) res[0][24]=a10;
+  a10=(a21*a35);
+  a43=(a18/a29);
+  a10=(a10-a43);
+  if (res[0]!=0) res[0][25]=a10;
+  a10=(a07/a29);
+  a35=(a42*a35);
+  a10=(a10-a35);
+  a10=(-a10);
+  if (res[0]!=0) res[0][26]=a10;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a10=(CLIMB_R(1.)/a25);
+  a35=(a10/a04);
+  a26=(a26/a25);
+  a43=(a26/a29);
+  a35=(a35-a43);
+  a43=(a09*a35);
+  a26=(a04*a26);
+  a26=(a26/a29);
+  a10=(a10+a26);
+  a26=(a24*a10);
+  a43=(a43+a26);
+  if (res[0]!=0) res[0][31]=a43;
+  a43=(a18*a35);
+  a43=(a02-a43);
+  a26=(a21*a10);
+  a43=(a43-a26);
+  if (res[0]!=0) res[0][32]=a43;
+  a35=(a07*a35);
+  a10=(a42*a10);
+  a35=(a35+a10);
+  a35=(-a35);
+  if (res[0]!=0) res[0][33]=a35;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a15=CLIMB_F(cos)(a15);
+  a14=(a14*a15);
+  a20=(a20*a14);
+  a20=(a11*a20);
+  a33=(a33*a20);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a33=(a33-a13);
+  a16=(a33/a06);
+  a33=(a08*a33);
+  a17=(a17*a14);
+  a11=(a11*a17);
+  a23=(a23*a11);
+  a17=(a08*a11);
+  a14=(a19*a17);
+  a23=(a23+a14);
+  a33=(a33-a23);
+  a32=(a32*a33);
+  a16=(a16-a32);
+  a32=(a31*a16);
+  a22=(a22*a11);
+  a19=(a19*a20);
+  a22=(a22-a19);
+  a22=(a22/a06);
+  a40=(a40*a33);
+  a40=(a22-a40);
+  a19=(a40/a04);
+  a38=(a38*a11);
+  a13=(a13+a38);
+  a13=(a13/a06);
+  a36=(a36*a33);
+  a13=(a13+a36);
+  a19=(a19-a13);
+  a05=(a05*a19);
+  a36=(a16/a04);
+  a36=(a40+a36);
+  a03=(a03*a36);
+  a03=(a03/a25);
+  a27=(a27*a19);
+  a03=(a03-a27);
+  a27=(a03/a29);
+  a25=(a04*a40);
+  a16=(a16-a25);
+  a30=(a30*a16);
+  a27=(a27-a30);
+  a05=(a05+a27);
+  a09=(a09*a05);
+  a32=(a32-a09);
+  a40=(a45*a40);
+  a04=(a04*a03);
+  a04=(a04/a29);
+  a28=(a28*a16);
+  a04=(a04-a28);
+  a44=(a44*a19);
+  a04=(a04-a44);
+  a24=(a24*a04);
+  a40=(a40+a24);
+  a32=(a32+a40);
+  if (res[0]!=0) res[0][45]=a32;
+  a34=(a34*a33);
+  a22=(a22-a34);
+  a22=(a31*a22);
+  a18=(a18*a05);
+  a22=(a22-a18);
+  a21=(a21*a04);
+  a13=(a45*a13);
+  a21=(a21-a13);
+  a22=(a22+a21);
+  a22=(-a22);
+  if (res[0]!=0) res[0][46]=a22;
+  a17=(a17/a06);
+  a37=(a37*a33);
+  a17=(a17-a37);
+  a31=(a31*a17);
+  a07=(a07*a05);
+  a31=(a31-a07);
+  a42=(a42*a04);
+  a08=(a08*a20);
+  a08=(a08/a06);
+  a39=(a39*a33);
+  a08=(a08+a39);
+  a45=(a45*a08);
+  a42=(a42-a45);
+  a31=(a31+a42);
+  a31=(-a31);
+  if (res[0]!=0) res[0][47]=a31;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f146(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_pos_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f147(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s15;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_pos_reverses_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0][0];
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0][1];
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0][2];
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1][0];
+  a02=arg[1][1];
+  a03=(a01+a02);
+  a04=arg[1][5];
+  a05=arg[1][6];
+  a04=(a04+a05);
+  a05=arg[1][3];
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1][4];
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1][2];
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-CLIMB_R(2.);
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1][10];
+  a10=arg[0][6];
+  a11=CLIMB_F(sin)(a10);
+  a09=(a09*a11);
+  a11=CLIMB_F(cos)(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=CLIMB_F(sin)(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a12=(a01*a11);
+  a00=CLIMB_F(cos)(a00);
+  a09=CLIMB_F(sin)(a09);
+  a13=(a00*a09);
+  a12=(a12+a13);
+  a12=(a06*a12);
+  a08=(a08-a12);
+  a07=(a07*a02);
+  a02=(a07*a01);
+  a08=(a08+a02);
+  a02=casadi_sq(a08);
+  a02=(a04-a02);
+  a12=(a03*a02);
+  a05=(a05*a00);
+  a11=(a00*a11);
+  a01=(a01*a09);
+  a11=(a11-a01);
+  a06=(a06*a11);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a12=(a12-a00);
+  a02=(a02/a12);
+  a00=arg[0][4];
+  a06=arg[1][11];
+  a11=(a00/a06);
+  a01=casadi_sq(a05);
+  a04=(a04-a01);
+  a04=(a04/a12);
+  a01=(a05*a08);
+  a01=(a01/a12);
+  a09=(a01/a06);
+  a09=(a04+a09);
+  a11=(a11/a09);
+  a13=(a02/a06);
+  a13=(a01+a13);
+  a13=(a00*a13);
+  a13=(a13/a09);
+  a14=arg[0][3];
+  a13=(a13-a14);
+  a15=(a06*a01);
+  a15=(a02-a15);
+  a16=(a13/a15);
+  a11=(a11-a16);
+  a02=(a02*a11);
+  a02=(a02-a14);
+  a09=(a00/a09);
+  a06=(a06*a13);
+  a06=(a06/a15);
+  a09=(a09+a06);
+  a01=(a01*a09);
+  a02=(a02+a01);
+  if (res[0]!=0) res[0][3]=a02;
+  a05=(a08*a05);
+  a05=(a05/a12);
+  a05=(a05*a11);
+  a00=(a00-a05);
+  a04=(a04*a09);
+  a00=(a00-a04);
+  if (res[0]!=0) res[0][4]=a00;
+  a00=arg[0][5];
+  a07=(a07/a12);
+  a07=(a07*a11);
+  a00=(a00+a07);
+  a03=(a03*a08);
+  a03=(a03/a12);
+  a03=(a03*a09);
+  a00=(a00+a03);
+  a00=(-a00);
+  if (res[0]!=0) res[0][5]=a00;
+  a00=CLIMB_R(3.1415926535897931e+00);
+  a00=(a00+a10);
+  if (res[0]!=0) res[0][6]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f148(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_pos_reverses_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_reverses_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_reverses_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_reverses_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_reverses_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
+  a00=-CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  if (res[0]!=0) res[0][5]=a01;
+  if (res[0]!=0) res[0][6]=a01;
+  if (res[0]!=0) res[0][7]=a01;
+  a02=CLIMB_R(1.);
+  if (res[0]!=0) res[0][8]=a02;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a01;
+  if (res[0]!=0) res[0][11]=a01;
+  if (res[0]!=0) res[0][12]=a01;
+  if (res[0]!=0) res[0][13]=a01;
+  if (res[0]!=0) res[0][14]=a01;
+  if (res[0]!=0) res[0][15]=a01;
+  if (res[0]!=0) res[0][16]=a00;
+  a03=arg[0][4];
+  a04=arg[1][11];
+  a05=(a03/a04);
+  a06=arg[1][0];
+  a07=arg[1][1];
+  a08=(a06+a07);
+  a09=arg[1][5];
+  a10=arg[1][6];
+  a09=(a09+a10);
+  a10=arg[1][3];
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1][4];
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1][2];
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-CLIMB_R(2.);
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1][10];
+  a15=arg[0][6];
+  a16=CLIMB_F(sin)(a15);
+  a16=(a14*a16);
+  a17=CLIMB_F(cos)(a16);
+  a18=(a13*a17);
+  a09=(a09+a18);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0][2];
+  a18=CLIMB_F(cos)(a06);
+  a19=(a10*a18);
+  a11=(a11*a07);
+  a20=(a18*a17);
+  a06=CLIMB_F(sin)(a06);
+  a16=CLIMB_F(sin)(a16);
+  a21=(a06*a16);
+  a20=(a20-a21);
+  a21=(a11*a20);
+  a19=(a19-a21);
+  a12=(a12*a07);
+  a07=(a12*a18);
+  a19=(a19+a07);
+  a07=casadi_sq(a19);
+  a21=(a09-a07);
+  a10=(a10*a06);
+  a17=(a06*a17);
+  a18=(a18*a16);
+  a17=(a17+a18);
+  a18=(a11*a17);
+  a22=(a10-a18);
+  a12=(a12*a06);
+  a22=(a22+a12);
+  a06=casadi_sq(a22);
+  a09=(a09-a06);
+  a06=(a08*a09);
+  a23=(a08*a19);
+  a24=(a19*a23);
+  a06=(a06-a24);
+  a21=(a21/a06);
+  a24=(a19*a22);
+  a24=(a24/a06);
+  a25=(a24/a04);
+  a25=(a21+a25);
+  a05=(a05/a25);
+  a09=(a09/a06);
+  a26=(a09/a04);
+  a26=(a24+a26);
+  a27=(a03*a26);
+  a27=(a27/a25);
+  a28=arg[0][3];
+  a28=(a27-a28);
+  a29=(a04*a24);
+  a29=(a09-a29);
+  a30=(a28/a29);
+  a31=(a05-a30);
+  a32=(a09/a06);
+  a33=(a22+a22);
+  a34=(a33*a19);
+  a35=(a08*a34);
+  a18=(a18-a10);
+  a18=(a18-a12);
+  a12=(a23*a18);
+  a10=(a08*a18);
+  a36=(a19*a10);
+  a12=(a12+a36);
+  a35=(a35+a12);
+  a12=(a32*a35);
+  a34=(a34/a06);
+  a12=(a12-a34);
+  a34=(a31*a12);
+  a05=(a05/a25);
+  a36=(a21/a06);
+  a37=(a36*a35);
+  a38=(a19+a19);
+  a39=(a38*a18);
+  a39=(a39/a06);
+  a37=(a37-a39);
+  a18=(a22*a18);
+  a39=(a18+a07);
+  a39=(a39/a06);
+  a40=(a24/a06);
+  a41=(a40*a35);
+  a39=(a39+a41);
+  a41=(a39/a04);
+  a41=(a37+a41);
+  a42=(a05*a41);
+  a43=(a12/a04);
+  a43=(a39+a43);
+  a43=(a03*a43);
+  a43=(a43/a25);
+  a27=(a27/a25);
+  a44=(a27*a41);
+  a43=(a43-a44);
+  a44=(a43/a29);
+  a30=(a30/a29);
+  a45=(a04*a39);
+  a12=(a12-a45);
+  a45=(a30*a12);
+  a44=(a44-a45);
+  a42=(a42+a44);
+  a44=(a09*a42);
+  a34=(a34-a44);
+  a44=(a03/a25);
+  a28=(a04*a28);
+  a28=(a28/a29);
+  a45=(a44+a28);
+  a39=(a45*a39);
+  a43=(a04*a43);
+  a43=(a43/a29);
+  a28=(a28/a29);
+  a12=(a28*a12);
+  a43=(a43-a12);
+  a44=(a44/a25);
+  a41=(a44*a41);
+  a43=(a43-a41);
+  a41=(a24*a43);
+  a39=(a39+a41);
+  a34=(a34+a39);
+  if (res[0]!=0) res[0][17]=a34;
+  a07=(a07+a18);
+  a07=(a07/a06);
+  a18=(a22*a19);
+  a18=(a18/a06);
+  a34=(a18/a06);
+  a39=(a34*a35);
+  a07=(a07+a39);
+  a07=(a31*a07);
+  a39=(a18*a42);
+  a07=(a07-a39);
+  a37=(a45*a37);
+  a39=(a21*a43);
+  a37=(a37+a39);
+  a07=(a07+a37);
+  a07=(-a07);
+  if (res[0]!=0) res[0][18]=a07;
+  a10=(a10/a06);
+  a07=(a23/a06);
+  a37=(a07/a06);
+  a39=(a37*a35);
+  a10=(a10+a39);
+  a10=(a31*a10);
+  a42=(a07*a42);
+  a10=(a10-a42);
+  a42=(a08*a22);
+  a42=(a42/a06);
+  a39=(a42/a06);
+  a35=(a39*a35);
+  a35=(a07+a35);
+  a35=(a45*a35);
+  a43=(a42*a43);
+  a35=(a35+a43);
+  a10=(a10+a35);
+  a10=(-a10);
+  if (res[0]!=0) res[0][19]=a10;
+  if (res[0]!=0) res[0][20]=a01;
+  if (res[0]!=0) res[0][21]=a01;
+  if (res[0]!=0) res[0][22]=a01;
+  if (res[0]!=0) res[0][23]=a01;
+  a10=(a09/a29);
+  a10=(a10+a00);
+  a35=(a04/a29);
+  a43=(a24*a35);
+  a10=(a10-a43);
+  if (res[0]!=0) res[0][24]=a10;
+  a10=(a21*a35);
+  a43=(a18/a29);
+  a10=(a10-a43);
+  if (res[0]!=0) res[0][25]=a10;
+  a10=(a07/a29);
+  a35=(a42*a35);
+  a10=(a10-a35);
+  a10=(-a10);
+  if (res[0]!=0) res[0][26]=a10;
+  if (res[0]!=0) res[0][27]=a01;
+  if (res[0]!=0) res[0][28]=a01;
+  if (res[0]!=0) res[0][29]=a01;
+  if (res[0]!=0) res[0][30]=a01;
+  a10=(CLIMB_R(1.)/a25);
+  a35=(a10/a04);
+  a26=(a26/a25);
+  a43=(a26/a29);
+  a35=(a35-a43);
+  a43=(a09*a35);
+  a26=(a04*a26);
+  a26=(a26/a29);
+  a10=(a10+a26);
+  a26=(a24*a10);
+  a43=(a43+a26);
+  if (res[0]!=0) res[0][31]=a43;
+  a43=(a18*a35);
+  a43=(a02-a43);
+  a26=(a21*a10);
+  a43=(a43-a26);
+  if (res[0]!=0) res[0][32]=a43;
+  a35=(a07*a35);
+  a10=(a42*a10);
+  a35=(a35+a10);
+  a35=(-a35);
+  if (res[0]!=0) res[0][33]=a35;
+  if (res[0]!=0) res[0][34]=a01;
+  if (res[0]!=0) res[0][35]=a01;
+  if (res[0]!=0) res[0][36]=a01;
+  if (res[0]!=0) res[0][37]=a01;
+  if (res[0]!=0) res[0][38]=a01;
+  if (res[0]!=0) res[0][39]=a01;
+  if (res[0]!=0) res[0][40]=a00;
+  if (res[0]!=0) res[0][41]=a01;
+  if (res[0]!=0) res[0][42]=a01;
+  if (res[0]!=0) res[0][43]=a01;
+  if (res[0]!=0) res[0][44]=a01;
+  a15=CLIMB_F(cos)(a15);
+  a14=(a14*a15);
+  a20=(a20*a14);
+  a20=(a11*a20);
+  a33=(a33*a20);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a33=(a33-a13);
+  a16=(a33/a06);
+  a33=(a08*a33);
+  a17=(a17*a14);
+  a11=(a11*a17);
+  a23=(a23*a11);
+  a17=(a08*a11);
+  a14=(a19*a17);
+  a23=(a23+a14);
+  a33=(a33-a23);
+  a32=(a32*a33);
+  a16=(a16-a32);
+  a32=(a31*a16);
+  a22=(a22*a11);
+  a19=(a19*a20);
+  a22=(a22-a19);
+  a22=(a22/a06);
+  a40=(a40*a33);
+  a40=(a22-a40);
+  a19=(a40/a04);
+  a38=(a38*a11);
+  a13=(a13+a38);
+  a13=(a13/a06);
+  a36=(a36*a33);
+  a13=(a13+a36);
+  a19=(a19-a13);
+  a05=(a05*a19);
+  a36=(a16/a04);
+  a36=(a40+a36);
+  a03=(a03*a36);
+  a03=(a03/a25);
+  a27=(a27*a19);
+  a03=(a03-a27);
+  a27=(a03/a29);
+  a25=(a04*a40);
+  a16=(a16-a25);
+  a30=(a30*a16);
+  a27=(a27-a30);
+  a05=(a05+a27);
+  a09=(a09*a05);
+  a32=(a32-a09);
+  a40=(a45*a40);
+  a04=(a04*a03);
+  a04=(a04/a29);
+  a28=(a28*a16);
+  a04=(a04-a28);
+  a44=(a44*a19);
+  a04=(a04-a44);
+  a24=(a24*a04);
+  a40=(a40+a24);
+  a32=(a32+a40);
+  if (res[0]!=0) res[0][45]=a32;
+  a34=(a34*a33);
+  a22=(a22-a34);
+  a22=(a31*a22);
+  a18=(a18*a05);
+  a22=(a22-a18);
+  a21=(a21*a04);
+  a13=(a45*a13);
+  a21=(a21-a13);
+  a22=(a22+a21);
+  a22=(-a22);
+  if (res[0]!=0) res[0][46]=a22;
+  a17=(a17/a06);
+  a37=(a37*a33);
+  a17=(a17-a37);
+  a31=(a31*a17);
+  a07=(a07*a05);
+  a31=(a31-a07);
+  a42=(a42*a04);
+  a08=(a08*a20);
+  a08=(a08/a06);
+  a39=(a39*a33);
+  a08=(a08+a39);
+  a45=(a45*a08);
+  a42=(a42-a45);
+  a31=(a31+a42);
+  a31=(-a31);
+  if (res[0]!=0) res[0][47]=a31;
+  if (res[0]!=0) res[0][48]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f149(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_e_guard_motor_phase_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19315,7 +41356,7 @@ static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f66(arg, res, iw, w, mem);
+  return casadi_f150(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_alloc_mem(void) {
@@ -19380,7 +41421,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_jac_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -19401,8 +41442,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_reset_motor_phase:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19425,7 +41466,7 @@ static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f67(arg, res, iw, w, mem);
+  return casadi_f151(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_alloc_mem(void) {
@@ -19511,8 +41552,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -19573,7 +41614,7 @@ static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f68(arg, res, iw, w, mem);
+  return casadi_f152(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_alloc_mem(void) {
@@ -19659,8 +41700,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_e_guard_motor_phase_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_motor_phase_stance_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19679,7 +41720,7 @@ static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f69(arg, res, iw, w, mem);
+  return casadi_f153(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -19744,7 +41785,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_stance_slip_neg_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -19765,8 +41806,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_neg_jac_work_bytes
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_stance_slip_neg:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase_stance_slip_neg:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19789,7 +41830,7 @@ static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f70(arg, res, iw, w, mem);
+  return casadi_f154(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_alloc_mem(void) {
@@ -19875,8 +41916,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_stance_slip_neg_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase_stance_slip_neg_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -19937,7 +41978,7 @@ static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f71(arg, res, iw, w, mem);
+  return casadi_f155(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -20023,8 +42064,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_neg_jac_work_bytes
   return 0;
 }
 
-/* dsac_e_guard_motor_phase_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_motor_phase_stance_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20043,7 +42084,7 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f72(arg, res, iw, w, mem);
+  return casadi_f156(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -20108,7 +42149,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_stance_slip_pos_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -20129,8 +42170,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_motor_phase_stance_slip_pos_jac_work_bytes
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_stance_slip_pos:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase_stance_slip_pos:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20153,7 +42194,7 @@ static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f73(arg, res, iw, w, mem);
+  return casadi_f157(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_alloc_mem(void) {
@@ -20239,8 +42280,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_reset_motor_phase_stance_slip_pos_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_motor_phase_stance_slip_pos_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -20301,7 +42342,7 @@ static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f74(arg, res, iw, w, mem);
+  return casadi_f158(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -20387,8 +42428,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_motor_phase_stance_slip_pos_jac_work_bytes
   return 0;
 }
 
-/* dsac_e_guard_release_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_release_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20591,7 +42632,7 @@ static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f75(arg, res, iw, w, mem);
+  return casadi_f159(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_alloc_mem(void) {
@@ -20656,7 +42697,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_jac_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -20677,8 +42718,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_reset_release:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20701,7 +42742,7 @@ static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f76(arg, res, iw, w, mem);
+  return casadi_f160(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_alloc_mem(void) {
@@ -20787,8 +42828,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_e_reset_release_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f161(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -20849,7 +42890,7 @@ static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f77(arg, res, iw, w, mem);
+  return casadi_f161(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_alloc_mem(void) {
@@ -20935,8 +42976,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_e_guard_release_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_release_stance_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f162(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21622,7 +43663,7 @@ static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f78(arg, res, iw, w, mem);
+  return casadi_f162(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -21687,7 +43728,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_stance_slip_neg_jac_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -21708,8 +43749,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_neg_jac_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_reset_release_stance_slip_neg:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release_stance_slip_neg:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f163(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21935,7 +43976,7 @@ static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f79(arg, res, iw, w, mem);
+  return casadi_f163(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_alloc_mem(void) {
@@ -22021,8 +44062,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_work_bytes(casadi_
   return 0;
 }
 
-/* dsac_e_reset_release_stance_slip_neg_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release_stance_slip_neg_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f164(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22963,7 +45004,7 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f80(arg, res, iw, w, mem);
+  return casadi_f164(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -23049,8 +45090,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_neg_jac_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_guard_release_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_release_stance_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23736,7 +45777,7 @@ static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f81(arg, res, iw, w, mem);
+  return casadi_f165(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -23801,7 +45842,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_stance_slip_pos_jac_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -23822,8 +45863,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_release_stance_slip_pos_jac_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_reset_release_stance_slip_pos:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release_stance_slip_pos:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24049,7 +46090,7 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f82(arg, res, iw, w, mem);
+  return casadi_f166(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_alloc_mem(void) {
@@ -24135,8 +46176,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_work_bytes(casadi_
   return 0;
 }
 
-/* dsac_e_reset_release_stance_slip_pos_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_release_stance_slip_pos_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f167(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25077,7 +47118,7 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f83(arg, res, iw, w, mem);
+  return casadi_f167(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -25163,8 +47204,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_release_stance_slip_pos_jac_work_bytes(cas
   return 0;
 }
 
-/* dsac_e_guard_stance_painleve_flight_consistent_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_painleve_flight_consistent_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f168(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25522,7 +47563,7 @@ static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f84(arg, res, iw, w, mem);
+  return casadi_f168(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_painleve_flight_consistent_jac_alloc_mem(void) {
@@ -25587,7 +47628,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_painleve_flight_consi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_painleve_flight_consistent_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -25608,8 +47649,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_painleve_flight_consistent_jac_work
   return 0;
 }
 
-/* dsac_e_reset_stance_painleve_flight_consistent:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_painleve_flight_consistent:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25632,7 +47673,7 @@ static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f85(arg, res, iw, w, mem);
+  return casadi_f169(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_alloc_mem(void) {
@@ -25718,8 +47759,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_work_byt
   return 0;
 }
 
-/* dsac_e_reset_stance_painleve_flight_consistent_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_painleve_flight_consistent_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -25780,7 +47821,7 @@ static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f86(arg, res, iw, w, mem);
+  return casadi_f170(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_jac_alloc_mem(void) {
@@ -25866,8 +47907,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_painleve_flight_consistent_jac_work
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_begins_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_begins_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f171(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26119,7 +48160,7 @@ static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f87(arg, res, iw, w, mem);
+  return casadi_f171(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -26184,7 +48225,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_begins_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -26205,8 +48246,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_begins:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_begins:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f172(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26229,7 +48270,7 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f88(arg, res, iw, w, mem);
+  return casadi_f172(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_alloc_mem(void) {
@@ -26315,8 +48356,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_begins_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_begins_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -26377,7 +48418,7 @@ static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f89(arg, res, iw, w, mem);
+  return casadi_f173(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -26463,8 +48504,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_painleve_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_painleve_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f174(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26716,7 +48757,7 @@ static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f90(arg, res, iw, w, mem);
+  return casadi_f174(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_alloc_mem(void) {
@@ -26781,7 +48822,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_painleve_jac
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_painleve_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -26802,8 +48843,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_painleve_leaves_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_painleve_leaves_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f175(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27055,7 +49096,7 @@ static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f91(arg, res, iw, w, mem);
+  return casadi_f175(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_alloc_mem(void) {
@@ -27120,7 +49161,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_painleve_lea
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_painleve_leaves_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -27141,8 +49182,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_painleve_leaves_jac_work_b
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_painleve_leaves:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_painleve_leaves:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f176(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27165,7 +49206,7 @@ static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f92(arg, res, iw, w, mem);
+  return casadi_f176(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_alloc_mem(void) {
@@ -27251,8 +49292,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_work_bytes
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_painleve_leaves_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_painleve_leaves_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -27313,7 +49354,7 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f93(arg, res, iw, w, mem);
+  return casadi_f177(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_alloc_mem(void) {
@@ -27399,8 +49440,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_painleve_leaves_jac_work_b
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_reverses_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_reverses_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -27419,7 +49460,7 @@ static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f94(arg, res, iw, w, mem);
+  return casadi_f178(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -27484,7 +49525,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_reverses_jac
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -27505,8 +49546,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_reverses_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_reverses:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_reverses:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27529,7 +49570,7 @@ static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f95(arg, res, iw, w, mem);
+  return casadi_f179(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_alloc_mem(void) {
@@ -27615,8 +49656,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_work_bytes(casadi
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_reverses_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_reverses_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f180(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -27677,7 +49718,7 @@ static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f96(arg, res, iw, w, mem);
+  return casadi_f180(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -27763,8 +49804,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_reverses_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_sticks_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_sticks_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f181(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -27783,7 +49824,7 @@ static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f97(arg, res, iw, w, mem);
+  return casadi_f181(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -27848,7 +49889,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_sticks_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -27869,8 +49910,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_sticks_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_sticks:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_sticks:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f182(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27893,7 +49934,7 @@ static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f98(arg, res, iw, w, mem);
+  return casadi_f182(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_alloc_mem(void) {
@@ -27979,8 +50020,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_neg_sticks_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_neg_sticks_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f183(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -28041,7 +50082,7 @@ static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f99(arg, res, iw, w, mem);
+  return casadi_f183(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -28127,8 +50168,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_neg_sticks_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -28147,7 +50188,7 @@ static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f100(arg, res, iw, w, mem);
+  return casadi_f184(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
@@ -28212,7 +50253,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_stops_incons
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -28233,8 +50274,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_neg_stops_inconsistently_jac_w
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_begins_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_begins_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f185(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28486,7 +50527,7 @@ static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f101(arg, res, iw, w, mem);
+  return casadi_f185(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -28551,7 +50592,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_begins_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -28572,8 +50613,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_begins:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_begins:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f186(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28596,7 +50637,7 @@ static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f102(arg, res, iw, w, mem);
+  return casadi_f186(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_alloc_mem(void) {
@@ -28682,8 +50723,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_begins_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_begins_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f187(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -28744,7 +50785,7 @@ static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f103(arg, res, iw, w, mem);
+  return casadi_f187(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -28830,8 +50871,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_begins_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_painleve_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_painleve_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f188(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29083,7 +51124,7 @@ static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f104(arg, res, iw, w, mem);
+  return casadi_f188(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_alloc_mem(void) {
@@ -29148,7 +51189,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_painleve_jac
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_painleve_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -29169,8 +51210,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_painleve_leaves_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_painleve_leaves_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f189(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29422,7 +51463,7 @@ static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f105(arg, res, iw, w, mem);
+  return casadi_f189(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_alloc_mem(void) {
@@ -29487,7 +51528,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_painleve_lea
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_painleve_leaves_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -29508,8 +51549,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_painleve_leaves_jac_work_b
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_painleve_leaves:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_painleve_leaves:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29532,7 +51573,7 @@ static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f106(arg, res, iw, w, mem);
+  return casadi_f190(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_alloc_mem(void) {
@@ -29618,8 +51659,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_work_bytes
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_painleve_leaves_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_painleve_leaves_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -29680,7 +51721,7 @@ static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f107(arg, res, iw, w, mem);
+  return casadi_f191(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_alloc_mem(void) {
@@ -29766,8 +51807,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_painleve_leaves_jac_work_b
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_reverses_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_reverses_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f192(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -29786,7 +51827,7 @@ static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f108(arg, res, iw, w, mem);
+  return casadi_f192(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -29851,7 +51892,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_reverses_jac
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -29872,8 +51913,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_reverses_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_reverses:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_reverses:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f193(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29896,7 +51937,7 @@ static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f109(arg, res, iw, w, mem);
+  return casadi_f193(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_alloc_mem(void) {
@@ -29982,8 +52023,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_work_bytes(casadi
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_reverses_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_reverses_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f194(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -30044,7 +52085,7 @@ static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f110(arg, res, iw, w, mem);
+  return casadi_f194(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -30130,8 +52171,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_reverses_jac_work_bytes(ca
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_sticks_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_sticks_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f195(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -30150,7 +52191,7 @@ static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f111(arg, res, iw, w, mem);
+  return casadi_f195(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -30215,7 +52256,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_sticks_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -30236,8 +52277,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_sticks_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_sticks:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_sticks:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f196(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30260,7 +52301,7 @@ static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f112(arg, res, iw, w, mem);
+  return casadi_f196(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_alloc_mem(void) {
@@ -30346,8 +52387,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_reset_stance_slip_pos_sticks_jac:(x[7],p[14])->(dR_dx[7x7]) */
-static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_reset_stance_slip_pos_sticks_jac:(x[7],p[16])->(dR_dx[7x7]) */
+static int casadi_f197(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -30408,7 +52449,7 @@ static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f113(arg, res, iw, w, mem);
+  return casadi_f197(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -30494,8 +52535,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_reset_stance_slip_pos_sticks_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[14])->(dg_dx[1x7]) */
-static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[16])->(dg_dx[1x7]) */
+static int casadi_f198(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -30514,7 +52555,7 @@ static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f114(arg, res, iw, w, mem);
+  return casadi_f198(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
@@ -30579,7 +52620,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_stops_incons
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -30600,8 +52641,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_guard_stance_slip_pos_stops_inconsistently_jac_w
   return 0;
 }
 
-/* dsac_e_section_release_to:(s[3],p[14])->(x[7],dx_ds[7x3]) */
-static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_to:(s[3],p[16])->(x[7],dx_ds[7x3]) */
+static int casadi_f199(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30645,7 +52686,7 @@ static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f115(arg, res, iw, w, mem);
+  return casadi_f199(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_alloc_mem(void) {
@@ -30703,7 +52744,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_section_release_to_name_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s16;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -30712,7 +52753,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_to_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_to_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s16;
+    case 1: return casadi_s17;
     default: return 0;
   }
 }
@@ -30733,8 +52774,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_to_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_e_section_release_from:(x[7],p[14])->(s[3],ds_dx[3x7]) */
-static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_from:(x[7],p[16])->(s[3],ds_dx[3x7]) */
+static int casadi_f200(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30772,7 +52813,7 @@ static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f116(arg, res, iw, w, mem);
+  return casadi_f200(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_alloc_mem(void) {
@@ -30838,8 +52879,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_from_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
-    case 1: return casadi_s17;
+    case 0: return casadi_s16;
+    case 1: return casadi_s18;
     default: return 0;
   }
 }
@@ -30860,8 +52901,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_from_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_e_section_release_sliding_to:(s[4],p[14])->(x[7],dx_ds[7x4]) */
-static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_sliding_to:(s[4],p[16])->(x[7],dx_ds[7x4]) */
+static int casadi_f201(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30913,7 +52954,7 @@ static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f117(arg, res, iw, w, mem);
+  return casadi_f201(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_alloc_mem(void) {
@@ -30971,7 +53012,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_e_section_release_sliding_to_name_out(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_to_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s19;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -30980,7 +53021,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_to_sparsit
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_to_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s19;
+    case 1: return casadi_s20;
     default: return 0;
   }
 }
@@ -31001,8 +53042,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_to_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_e_section_release_sliding_from:(x[7],p[14])->(s[4],ds_dx[4x7]) */
-static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_release_sliding_from:(x[7],p[16])->(s[4],ds_dx[4x7]) */
+static int casadi_f202(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31049,7 +53090,7 @@ static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f118(arg, res, iw, w, mem);
+  return casadi_f202(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_alloc_mem(void) {
@@ -31115,8 +53156,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_from_spars
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_release_sliding_from_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
-    case 1: return casadi_s20;
+    case 0: return casadi_s19;
+    case 1: return casadi_s21;
     default: return 0;
   }
 }
@@ -31137,8 +53178,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_release_sliding_from_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_e_section_phase_to:(s[2],p[14])->(x[7],dx_ds[7x2]) */
-static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_phase_to:(s[2],p[16])->(x[7],dx_ds[7x2]) */
+static int casadi_f203(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31175,7 +53216,7 @@ static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f119(arg, res, iw, w, mem);
+  return casadi_f203(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_alloc_mem(void) {
@@ -31242,7 +53283,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_to_sparsity_in(casad
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_to_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s4;
-    case 1: return casadi_s21;
+    case 1: return casadi_s22;
     default: return 0;
   }
 }
@@ -31263,8 +53304,8 @@ CASADI_SYMBOL_EXPORT int dsac_e_section_phase_to_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_e_section_phase_from:(x[7],p[14])->(s[2],ds_dx[2x7]) */
-static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_e_section_phase_from:(x[7],p[16])->(s[2],ds_dx[2x7]) */
+static int casadi_f204(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31293,7 +53334,7 @@ static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f120(arg, res, iw, w, mem);
+  return casadi_f204(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_e_section_phase_from_alloc_mem(void) {
@@ -31360,7 +53401,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_from_sparsity_in(cas
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_e_section_phase_from_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s8;
-    case 1: return casadi_s22;
+    case 1: return casadi_s23;
     default: return 0;
   }
 }

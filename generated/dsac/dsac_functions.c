@@ -152,22 +152,165 @@ extern "C" {
 #define casadi_f206 CASADI_PREFIX(f206)
 #define casadi_f207 CASADI_PREFIX(f207)
 #define casadi_f208 CASADI_PREFIX(f208)
+#define casadi_f209 CASADI_PREFIX(f209)
 #define casadi_f21 CASADI_PREFIX(f21)
+#define casadi_f210 CASADI_PREFIX(f210)
+#define casadi_f211 CASADI_PREFIX(f211)
+#define casadi_f212 CASADI_PREFIX(f212)
+#define casadi_f213 CASADI_PREFIX(f213)
+#define casadi_f214 CASADI_PREFIX(f214)
+#define casadi_f215 CASADI_PREFIX(f215)
+#define casadi_f216 CASADI_PREFIX(f216)
+#define casadi_f217 CASADI_PREFIX(f217)
+#define casadi_f218 CASADI_PREFIX(f218)
+#define casadi_f219 CASADI_PREFIX(f219)
 #define casadi_f22 CASADI_PREFIX(f22)
+#define casadi_f220 CASADI_PREFIX(f220)
+#define casadi_f221 CASADI_PREFIX(f221)
+#define casadi_f222 CASADI_PREFIX(f222)
+#define casadi_f223 CASADI_PREFIX(f223)
+#define casadi_f224 CASADI_PREFIX(f224)
+#define casadi_f225 CASADI_PREFIX(f225)
+#define casadi_f226 CASADI_PREFIX(f226)
+#define casadi_f227 CASADI_PREFIX(f227)
+#define casadi_f228 CASADI_PREFIX(f228)
+#define casadi_f229 CASADI_PREFIX(f229)
 #define casadi_f23 CASADI_PREFIX(f23)
+#define casadi_f230 CASADI_PREFIX(f230)
+#define casadi_f231 CASADI_PREFIX(f231)
+#define casadi_f232 CASADI_PREFIX(f232)
+#define casadi_f233 CASADI_PREFIX(f233)
+#define casadi_f234 CASADI_PREFIX(f234)
+#define casadi_f235 CASADI_PREFIX(f235)
+#define casadi_f236 CASADI_PREFIX(f236)
+#define casadi_f237 CASADI_PREFIX(f237)
+#define casadi_f238 CASADI_PREFIX(f238)
+#define casadi_f239 CASADI_PREFIX(f239)
 #define casadi_f24 CASADI_PREFIX(f24)
+#define casadi_f240 CASADI_PREFIX(f240)
+#define casadi_f241 CASADI_PREFIX(f241)
+#define casadi_f242 CASADI_PREFIX(f242)
+#define casadi_f243 CASADI_PREFIX(f243)
+#define casadi_f244 CASADI_PREFIX(f244)
+#define casadi_f245 CASADI_PREFIX(f245)
+#define casadi_f246 CASADI_PREFIX(f246)
+#define casadi_f247 CASADI_PREFIX(f247)
+#define casadi_f248 CASADI_PREFIX(f248)
+#define casadi_f249 CASADI_PREFIX(f249)
 #define casadi_f25 CASADI_PREFIX(f25)
+#define casadi_f250 CASADI_PREFIX(f250)
+#define casadi_f251 CASADI_PREFIX(f251)
+#define casadi_f252 CASADI_PREFIX(f252)
+#define casadi_f253 CASADI_PREFIX(f253)
+#define casadi_f254 CASADI_PREFIX(f254)
+#define casadi_f255 CASADI_PREFIX(f255)
+#define casadi_f256 CASADI_PREFIX(f256)
+#define casadi_f257 CASADI_PREFIX(f257)
+#define casadi_f258 CASADI_PREFIX(f258)
+#define casadi_f259 CASADI_PREFIX(f259)
 #define casadi_f26 CASADI_PREFIX(f26)
+#define casadi_f260 CASADI_PREFIX(f260)
+#define casadi_f261 CASADI_PREFIX(f261)
+#define casadi_f262 CASADI_PREFIX(f262)
+#define casadi_f263 CASADI_PREFIX(f263)
+#define casadi_f264 CASADI_PREFIX(f264)
+#define casadi_f265 CASADI_PREFIX(f265)
+#define casadi_f266 CASADI_PREFIX(f266)
+#define casadi_f267 CASADI_PREFIX(f267)
+#define casadi_f268 CASADI_PREFIX(f268)
+#define casadi_f269 CASADI_PREFIX(f269)
 #define casadi_f27 CASADI_PREFIX(f27)
+#define casadi_f270 CASADI_PREFIX(f270)
+#define casadi_f271 CASADI_PREFIX(f271)
+#define casadi_f272 CASADI_PREFIX(f272)
+#define casadi_f273 CASADI_PREFIX(f273)
+#define casadi_f274 CASADI_PREFIX(f274)
+#define casadi_f275 CASADI_PREFIX(f275)
+#define casadi_f276 CASADI_PREFIX(f276)
+#define casadi_f277 CASADI_PREFIX(f277)
+#define casadi_f278 CASADI_PREFIX(f278)
+#define casadi_f279 CASADI_PREFIX(f279)
 #define casadi_f28 CASADI_PREFIX(f28)
+#define casadi_f280 CASADI_PREFIX(f280)
+#define casadi_f281 CASADI_PREFIX(f281)
+#define casadi_f282 CASADI_PREFIX(f282)
+#define casadi_f283 CASADI_PREFIX(f283)
+#define casadi_f284 CASADI_PREFIX(f284)
+#define casadi_f285 CASADI_PREFIX(f285)
+#define casadi_f286 CASADI_PREFIX(f286)
+#define casadi_f287 CASADI_PREFIX(f287)
+#define casadi_f288 CASADI_PREFIX(f288)
+#define casadi_f289 CASADI_PREFIX(f289)
 #define casadi_f29 CASADI_PREFIX(f29)
+#define casadi_f290 CASADI_PREFIX(f290)
+#define casadi_f291 CASADI_PREFIX(f291)
+#define casadi_f292 CASADI_PREFIX(f292)
+#define casadi_f293 CASADI_PREFIX(f293)
+#define casadi_f294 CASADI_PREFIX(f294)
+#define casadi_f295 CASADI_PREFIX(f295)
+#define casadi_f296 CASADI_PREFIX(f296)
+#define casadi_f297 CASADI_PREFIX(f297)
+#define casadi_f298 CASADI_PREFIX(f298)
+#define casadi_f299 CASADI_PREFIX(f299)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f30 CASADI_PREFIX(f30)
+#define casadi_f300 CASADI_PREFIX(f300)
+#define casadi_f301 CASADI_PREFIX(f301)
+#define casadi_f302 CASADI_PREFIX(f302)
+#define casadi_f303 CASADI_PREFIX(f303)
+#define casadi_f304 CASADI_PREFIX(f304)
+#define casadi_f305 CASADI_PREFIX(f305)
+#define casadi_f306 CASADI_PREFIX(f306)
+#define casadi_f307 CASADI_PREFIX(f307)
+#define casadi_f308 CASADI_PREFIX(f308)
+#define casadi_f309 CASADI_PREFIX(f309)
 #define casadi_f31 CASADI_PREFIX(f31)
+#define casadi_f310 CASADI_PREFIX(f310)
+#define casadi_f311 CASADI_PREFIX(f311)
+#define casadi_f312 CASADI_PREFIX(f312)
+#define casadi_f313 CASADI_PREFIX(f313)
+#define casadi_f314 CASADI_PREFIX(f314)
+#define casadi_f315 CASADI_PREFIX(f315)
+#define casadi_f316 CASADI_PREFIX(f316)
+#define casadi_f317 CASADI_PREFIX(f317)
+#define casadi_f318 CASADI_PREFIX(f318)
+#define casadi_f319 CASADI_PREFIX(f319)
 #define casadi_f32 CASADI_PREFIX(f32)
+#define casadi_f320 CASADI_PREFIX(f320)
+#define casadi_f321 CASADI_PREFIX(f321)
+#define casadi_f322 CASADI_PREFIX(f322)
+#define casadi_f323 CASADI_PREFIX(f323)
+#define casadi_f324 CASADI_PREFIX(f324)
+#define casadi_f325 CASADI_PREFIX(f325)
+#define casadi_f326 CASADI_PREFIX(f326)
+#define casadi_f327 CASADI_PREFIX(f327)
+#define casadi_f328 CASADI_PREFIX(f328)
+#define casadi_f329 CASADI_PREFIX(f329)
 #define casadi_f33 CASADI_PREFIX(f33)
+#define casadi_f330 CASADI_PREFIX(f330)
+#define casadi_f331 CASADI_PREFIX(f331)
+#define casadi_f332 CASADI_PREFIX(f332)
+#define casadi_f333 CASADI_PREFIX(f333)
+#define casadi_f334 CASADI_PREFIX(f334)
+#define casadi_f335 CASADI_PREFIX(f335)
+#define casadi_f336 CASADI_PREFIX(f336)
+#define casadi_f337 CASADI_PREFIX(f337)
+#define casadi_f338 CASADI_PREFIX(f338)
+#define casadi_f339 CASADI_PREFIX(f339)
 #define casadi_f34 CASADI_PREFIX(f34)
+#define casadi_f340 CASADI_PREFIX(f340)
+#define casadi_f341 CASADI_PREFIX(f341)
+#define casadi_f342 CASADI_PREFIX(f342)
+#define casadi_f343 CASADI_PREFIX(f343)
+#define casadi_f344 CASADI_PREFIX(f344)
+#define casadi_f345 CASADI_PREFIX(f345)
+#define casadi_f346 CASADI_PREFIX(f346)
+#define casadi_f347 CASADI_PREFIX(f347)
+#define casadi_f348 CASADI_PREFIX(f348)
+#define casadi_f349 CASADI_PREFIX(f349)
 #define casadi_f35 CASADI_PREFIX(f35)
+#define casadi_f350 CASADI_PREFIX(f350)
+#define casadi_f351 CASADI_PREFIX(f351)
 #define casadi_f36 CASADI_PREFIX(f36)
 #define casadi_f37 CASADI_PREFIX(f37)
 #define casadi_f38 CASADI_PREFIX(f38)
@@ -238,6 +381,8 @@ extern "C" {
 #define casadi_f97 CASADI_PREFIX(f97)
 #define casadi_f98 CASADI_PREFIX(f98)
 #define casadi_f99 CASADI_PREFIX(f99)
+#define casadi_fabs CASADI_PREFIX(fabs)
+#define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -253,6 +398,9 @@ extern "C" {
 #define casadi_s19 CASADI_PREFIX(s19)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s20 CASADI_PREFIX(s20)
+#define casadi_s21 CASADI_PREFIX(s21)
+#define casadi_s22 CASADI_PREFIX(s22)
+#define casadi_s23 CASADI_PREFIX(s23)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
@@ -260,6 +408,7 @@ extern "C" {
 #define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_s9 CASADI_PREFIX(s9)
+#define casadi_sign CASADI_PREFIX(sign)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -279,6 +428,26 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
+casadi_real casadi_fabs(casadi_real x) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>0 ? x : -x;
+#else
+  return fabs(x);
+#endif
+}
+
+casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
+
+casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>y ? x : y;
+#else
+  return fmax(x, y);
+#endif
+}
+
 casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
@@ -288,7 +457,7 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #endif
 }
 
-static const casadi_int casadi_s0[3] = {14, 1, 1};
+static const casadi_int casadi_s0[3] = {16, 1, 1};
 static const casadi_int casadi_s1[3] = {7, 1, 1};
 static const casadi_int casadi_s2[3] = {6, 1, 1};
 static const casadi_int casadi_s3[3] = {3, 1, 1};
@@ -296,7 +465,7 @@ static const casadi_int casadi_s4[3] = {8, 1, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 static const casadi_int casadi_s6[3] = {12, 1, 1};
 static const casadi_int casadi_s7[3] = {3, 3, 1};
-static const casadi_int casadi_s8[3] = {11, 1, 1};
+static const casadi_int casadi_s8[3] = {13, 1, 1};
 static const casadi_int casadi_s9[13] = 
   {1, 7, 0, 1, 1, 2, 2, 2,
   2, 3, 0, 0, 0};
@@ -306,33 +475,44 @@ static const casadi_int casadi_s10[11] =
 static const casadi_int casadi_s11[12] = 
   {1, 7, 0, 1, 1, 2, 2, 2,
   2, 2, 0, 0};
-static const casadi_int casadi_s12[3] = {2, 1, 1};
-static const casadi_int casadi_s13[11] = 
+static const casadi_int casadi_s12[3] = {5, 1, 1};
+static const casadi_int casadi_s13[3] = {4, 1, 1};
+static const casadi_int casadi_s14[11] = 
   {1, 7, 0, 0, 0, 0, 0, 0,
   0, 1, 0};
-static const casadi_int casadi_s14[13] = 
+static const casadi_int casadi_s15[13] = 
   {1, 7, 0, 0, 0, 1, 1, 1,
   2, 3, 0, 0, 0};
-static const casadi_int casadi_s15[11] = 
+static const casadi_int casadi_s16[3] = {2, 1, 1};
+static const casadi_int casadi_s17[11] = 
   {1, 7, 0, 0, 0, 0, 0, 1,
   1, 1, 0};
-static const casadi_int casadi_s16[19] = 
+static const casadi_int casadi_s18[27] = 
+  {7, 7, 0, 1, 2, 6, 9, 12,
+  13, 17, 0, 1, 2, 3, 4, 5,
+  3, 4, 5, 3, 4, 5, 5, 3,
+  4, 5, 6};
+static const casadi_int casadi_s19[25] = 
+  {7, 7, 0, 1, 2, 6, 9, 10,
+  11, 15, 0, 1, 2, 3, 4, 5,
+  3, 4, 5, 4, 5, 3, 4, 5,
+  6};
+static const casadi_int casadi_s20[19] = 
   {7, 7, 0, 1, 2, 4, 5, 6,
   7, 9, 0, 1, 2, 5, 5, 5,
   5, 5, 6};
-static const casadi_int casadi_s17[29] = 
+static const casadi_int casadi_s21[29] = 
   {7, 7, 0, 1, 2, 6, 9, 12,
   15, 19, 0, 1, 2, 3, 4, 5,
   3, 4, 5, 3, 4, 5, 3, 4,
   5, 3, 4, 5, 6};
-static const casadi_int casadi_s18[17] = 
+static const casadi_int casadi_s22[17] = 
   {7, 7, 0, 1, 2, 3, 4, 5,
   6, 7, 0, 1, 2, 3, 4, 5,
   6};
-static const casadi_int casadi_s19[3] = {4, 1, 1};
-static const casadi_int casadi_s20[3] = {10, 1, 1};
+static const casadi_int casadi_s23[3] = {10, 1, 1};
 
-/* dsac_drawing_geometry:(p[14])->(geometry[7]) */
+/* dsac_drawing_geometry:(p[16])->(geometry[7]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -451,7 +631,7 @@ CASADI_SYMBOL_EXPORT int dsac_drawing_geometry_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_flight_base:(x[7],p[14])->(base[6]) */
+/* dsac_flight_base:(x[7],p[16])->(base[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -559,7 +739,7 @@ CASADI_SYMBOL_EXPORT int dsac_flight_base_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_flight_bias:(x[7],p[14])->(h[3]) */
+/* dsac_flight_bias:(x[7],p[16])->(h[3]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -781,8 +961,2163 @@ CASADI_SYMBOL_EXPORT int dsac_flight_bias_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_flight_drawing:(x[7],p[14])->(points[8]) */
+/* dsac_flight_bounced_base:(x[7],p[16])->(base[6]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_base_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_base_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_base_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_base_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_base_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_base_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_base_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_base_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_base_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_flight_bounced_base_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_base_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_base_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "base";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_base_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_base_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_base_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_base_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_flight_bounced_bias:(x[7],p[16])->(h[3]) */
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27;
+  a00=arg[1]? arg[1][4] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][5] : 0;
+  a04=casadi_sq(a03);
+  a02=(a02*a04);
+  a05=arg[0]? arg[0][2] : 0;
+  a06=arg[1]? arg[1][10] : 0;
+  a07=arg[0]? arg[0][6] : 0;
+  a08=sin(a07);
+  a09=(a06*a08);
+  a10=(a05+a09);
+  a11=sin(a10);
+  a12=(a02*a11);
+  a13=arg[1]? arg[1][3] : 0;
+  a14=arg[1]? arg[1][0] : 0;
+  a15=(a13*a14);
+  a15=(a15*a04);
+  a16=sin(a05);
+  a17=(a15*a16);
+  a12=(a12-a17);
+  a17=arg[1]? arg[1][2] : 0;
+  a18=(a17*a01);
+  a18=(a18*a04);
+  a04=(a18*a16);
+  a12=(a12-a04);
+  a04=(a06*a00);
+  a19=(a04*a01);
+  a20=arg[1]? arg[1][9] : 0;
+  a21=casadi_sq(a20);
+  a19=(a19*a21);
+  a19=(a19*a08);
+  a10=cos(a10);
+  a22=(a19*a10);
+  a12=(a12+a22);
+  a22=casadi_sq(a06);
+  a22=(a22*a00);
+  a23=(a22*a01);
+  a23=(a23*a21);
+  a24=(a23*a11);
+  a07=cos(a07);
+  a25=casadi_sq(a07);
+  a24=(a24*a25);
+  a12=(a12+a24);
+  a24=2.;
+  a24=(a24*a06);
+  a24=(a24*a00);
+  a26=(a24*a01);
+  a26=(a26*a20);
+  a26=(a26*a03);
+  a26=(a26*a11);
+  a26=(a26*a07);
+  a12=(a12+a26);
+  if (res[0]!=0) res[0][0]=a12;
+  a12=arg[1]? arg[1][8] : 0;
+  a26=(a12*a14);
+  a27=(a12*a01);
+  a26=(a26+a27);
+  a05=cos(a05);
+  a15=(a15*a05);
+  a26=(a26+a15);
+  a02=(a02*a10);
+  a26=(a26-a02);
+  a18=(a18*a05);
+  a26=(a26+a18);
+  a19=(a19*a11);
+  a26=(a26+a19);
+  a23=(a23*a25);
+  a23=(a23*a10);
+  a26=(a26-a23);
+  a23=-2.;
+  a23=(a23*a06);
+  a23=(a23*a00);
+  a23=(a23*a01);
+  a23=(a23*a20);
+  a23=(a23*a03);
+  a23=(a23*a07);
+  a23=(a23*a10);
+  a26=(a26+a23);
+  if (res[0]!=0) res[0][1]=a26;
+  a13=(a13*a12);
+  a13=(a13*a14);
+  a13=(a13*a16);
+  a14=arg[1]? arg[1][6] : 0;
+  a14=(a06*a14);
+  a14=(a14*a21);
+  a14=(a14*a08);
+  a13=(a13-a14);
+  a14=(a00*a12);
+  a14=(a14*a01);
+  a14=(a14*a11);
+  a13=(a13-a14);
+  a12=(a12*a17);
+  a12=(a12*a01);
+  a12=(a12*a16);
+  a13=(a13+a12);
+  a00=casadi_sq(a00);
+  a06=(a06*a00);
+  a06=(a06*a01);
+  a06=(a06*a21);
+  a06=(a06*a08);
+  a13=(a13-a06);
+  a04=(a04*a17);
+  a04=(a04*a01);
+  a04=(a04*a21);
+  a04=(a04*a08);
+  a08=cos(a09);
+  a04=(a04*a08);
+  a13=(a13+a04);
+  a22=(a22*a17);
+  a22=(a22*a01);
+  a22=(a22*a21);
+  a09=sin(a09);
+  a22=(a22*a09);
+  a22=(a22*a25);
+  a13=(a13+a22);
+  a24=(a24*a17);
+  a24=(a24*a01);
+  a24=(a24*a20);
+  a24=(a24*a03);
+  a24=(a24*a09);
+  a24=(a24*a07);
+  a13=(a13+a24);
+  if (res[0]!=0) res[0][2]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f4(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_bias_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_bias_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_bias_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_bias_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_bias_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_bias_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_bias_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_bias_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_bias_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_flight_bounced_bias_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_bias_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_bias_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_bias_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_bias_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_flight_bounced_drawing:(x[7],p[16])->(points[8]) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a1;
+  a2=arg[1]? arg[1][2] : 0;
+  a3=arg[0]? arg[0][2] : 0;
+  a4=sin(a3);
+  a5=(a2*a4);
+  a6=(a0+a5);
+  if (res[0]!=0) res[0][2]=a6;
+  a6=cos(a3);
+  a2=(a2*a6);
+  a7=(a1-a2);
+  if (res[0]!=0) res[0][3]=a7;
+  a7=arg[1]? arg[1][3] : 0;
+  a4=(a7*a4);
+  a4=(a0+a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a7=(a7*a6);
+  a7=(a1-a7);
+  if (res[0]!=0) res[0][5]=a7;
+  a7=arg[1]? arg[1][4] : 0;
+  a6=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a6=(a6*a4);
+  a3=(a3+a6);
+  a6=sin(a3);
+  a6=(a7*a6);
+  a0=(a0-a6);
+  a0=(a0+a5);
+  if (res[0]!=0) res[0][6]=a0;
+  a3=cos(a3);
+  a7=(a7*a3);
+  a1=(a1+a7);
+  a1=(a1-a2);
+  if (res[0]!=0) res[0][7]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f5(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_drawing_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_drawing_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_drawing_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_drawing_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_flight_bounced_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "points";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_flight_bounced_energy:(x[7],p[16])->(E) */
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][5] : 0;
+  a01=(a00*a01);
+  a02=arg[0]? arg[0][5] : 0;
+  a03=casadi_sq(a02);
+  a01=(a01*a03);
+  a04=arg[1]? arg[1][6] : 0;
+  a05=(a00*a04);
+  a05=(a05*a03);
+  a01=(a01+a05);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a00*a05);
+  a07=arg[0]? arg[0][3] : 0;
+  a08=casadi_sq(a07);
+  a09=(a06*a08);
+  a01=(a01+a09);
+  a09=arg[0]? arg[0][4] : 0;
+  a10=casadi_sq(a09);
+  a06=(a06*a10);
+  a01=(a01+a06);
+  a06=arg[1]? arg[1][1] : 0;
+  a11=(a00*a06);
+  a08=(a11*a08);
+  a01=(a01+a08);
+  a11=(a11*a10);
+  a01=(a01+a11);
+  a11=arg[1]? arg[1][3] : 0;
+  a10=casadi_sq(a11);
+  a10=(a00*a10);
+  a10=(a10*a05);
+  a10=(a10*a03);
+  a01=(a01+a10);
+  a10=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a10);
+  a12=(a00*a08);
+  a12=(a12*a06);
+  a12=(a12*a03);
+  a01=(a01+a12);
+  a12=arg[1]? arg[1][8] : 0;
+  a13=(a12*a05);
+  a14=arg[0]? arg[0][1] : 0;
+  a13=(a13*a14);
+  a01=(a01+a13);
+  a13=(a12*a06);
+  a13=(a13*a14);
+  a01=(a01+a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=casadi_sq(a13);
+  a14=(a00*a14);
+  a14=(a14*a06);
+  a14=(a14*a03);
+  a01=(a01+a14);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=casadi_sq(a14);
+  a00=(a00*a15);
+  a15=(a00*a04);
+  a16=arg[1]? arg[1][9] : 0;
+  a17=casadi_sq(a16);
+  a15=(a15*a17);
+  a18=arg[0]? arg[0][6] : 0;
+  a19=cos(a18);
+  a20=casadi_sq(a19);
+  a15=(a15*a20);
+  a01=(a01+a15);
+  a15=(a11*a12);
+  a15=(a15*a05);
+  a21=arg[0]? arg[0][2] : 0;
+  a22=cos(a21);
+  a15=(a15*a22);
+  a01=(a01-a15);
+  a15=(a10*a12);
+  a15=(a15*a06);
+  a18=sin(a18);
+  a18=(a14*a18);
+  a23=(a21+a18);
+  a24=cos(a23);
+  a15=(a15*a24);
+  a01=(a01+a15);
+  a12=(a12*a13);
+  a12=(a12*a06);
+  a12=(a12*a22);
+  a01=(a01-a12);
+  a04=(a14*a04);
+  a04=(a04*a16);
+  a04=(a04*a02);
+  a04=(a04*a19);
+  a01=(a01+a04);
+  a00=(a00*a08);
+  a00=(a00*a06);
+  a00=(a00*a17);
+  a00=(a00*a20);
+  a01=(a01+a00);
+  a11=(a11*a05);
+  a11=(a11*a02);
+  a05=(a11*a07);
+  a05=(a05*a22);
+  a01=(a01+a05);
+  a11=(a11*a09);
+  a21=sin(a21);
+  a11=(a11*a21);
+  a01=(a01+a11);
+  a11=(a10*a13);
+  a11=(a11*a06);
+  a11=(a11*a03);
+  a18=cos(a18);
+  a11=(a11*a18);
+  a01=(a01-a11);
+  a11=(a10*a06);
+  a11=(a11*a02);
+  a03=(a11*a07);
+  a03=(a03*a24);
+  a01=(a01-a03);
+  a11=(a11*a09);
+  a23=sin(a23);
+  a11=(a11*a23);
+  a01=(a01-a11);
+  a11=(a13*a06);
+  a11=(a11*a02);
+  a03=(a11*a07);
+  a03=(a03*a22);
+  a01=(a01+a03);
+  a11=(a11*a09);
+  a11=(a11*a21);
+  a01=(a01+a11);
+  a08=(a14*a08);
+  a08=(a08*a06);
+  a08=(a08*a16);
+  a08=(a08*a02);
+  a08=(a08*a19);
+  a01=(a01+a08);
+  a14=(a14*a10);
+  a10=(a14*a06);
+  a10=(a10*a16);
+  a07=(a10*a07);
+  a07=(a07*a19);
+  a07=(a07*a24);
+  a01=(a01-a07);
+  a10=(a10*a09);
+  a10=(a10*a23);
+  a10=(a10*a19);
+  a01=(a01-a10);
+  a14=(a14*a13);
+  a14=(a14*a06);
+  a14=(a14*a16);
+  a14=(a14*a02);
+  a14=(a14*a19);
+  a14=(a14*a18);
+  a01=(a01-a14);
+  if (res[0]!=0) res[0][0]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f6(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_energy_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_energy_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_energy_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_energy_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_energy_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_energy_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_energy_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_energy_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_energy_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_flight_bounced_energy_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_energy_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_energy_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "E";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_energy_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_energy_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_flight_bounced_kinematics:(x[7],p[16])->(bodies[12]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[1]? arg[1][3] : 0;
+  a02=arg[0]? arg[0][2] : 0;
+  a03=sin(a02);
+  a04=(a01*a03);
+  a04=(a00+a04);
+  if (res[0]!=0) res[0][0]=a04;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=cos(a02);
+  a06=(a01*a05);
+  a06=(a04-a06);
+  if (res[0]!=0) res[0][1]=a06;
+  a06=arg[0]? arg[0][3] : 0;
+  a07=arg[0]? arg[0][5] : 0;
+  a01=(a01*a07);
+  a08=(a01*a05);
+  a08=(a06+a08);
+  if (res[0]!=0) res[0][2]=a08;
+  a08=arg[0]? arg[0][4] : 0;
+  a01=(a01*a03);
+  a01=(a08+a01);
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a02;
+  if (res[0]!=0) res[0][5]=a07;
+  a01=arg[1]? arg[1][4] : 0;
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a11=(a09*a11);
+  a02=(a02+a11);
+  a11=sin(a02);
+  a12=(a01*a11);
+  a00=(a00-a12);
+  a13=arg[1]? arg[1][2] : 0;
+  a03=(a13*a03);
+  a00=(a00+a03);
+  if (res[0]!=0) res[0][6]=a00;
+  a00=cos(a02);
+  a14=(a01*a00);
+  a04=(a04+a14);
+  a13=(a13*a05);
+  a04=(a04-a13);
+  if (res[0]!=0) res[0][7]=a04;
+  a13=(a13-a14);
+  a13=(a07*a13);
+  a06=(a06+a13);
+  a01=(a09*a01);
+  a13=arg[1]? arg[1][9] : 0;
+  a01=(a01*a13);
+  a10=cos(a10);
+  a14=(a01*a10);
+  a14=(a14*a00);
+  a06=(a06-a14);
+  if (res[0]!=0) res[0][8]=a06;
+  a03=(a03-a12);
+  a03=(a07*a03);
+  a08=(a08+a03);
+  a01=(a01*a11);
+  a01=(a01*a10);
+  a08=(a08-a01);
+  if (res[0]!=0) res[0][9]=a08;
+  if (res[0]!=0) res[0][10]=a02;
+  a09=(a09*a13);
+  a09=(a09*a10);
+  a07=(a07+a09);
+  if (res[0]!=0) res[0][11]=a07;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_kinematics_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_kinematics_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_kinematics_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_kinematics_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_kinematics_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_kinematics_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_kinematics_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_kinematics_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_kinematics_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_flight_bounced_kinematics_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_kinematics_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_kinematics_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "bodies";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_kinematics_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_kinematics_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_flight_bounced_mass_matrix:(x[7],p[16])->(M[3x3]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00+a01);
+  if (res[0]!=0) res[0][0]=a02;
+  a03=0.;
+  if (res[0]!=0) res[0][1]=a03;
+  a04=arg[1]? arg[1][3] : 0;
+  a05=(a04*a00);
+  a06=arg[0]? arg[0][2] : 0;
+  a07=cos(a06);
+  a08=(a05*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a09*a01);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a12=sin(a12);
+  a11=(a11*a12);
+  a12=(a06+a11);
+  a13=cos(a12);
+  a13=(a10*a13);
+  a08=(a08-a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a13*a01);
+  a07=(a14*a07);
+  a08=(a08+a07);
+  if (res[0]!=0) res[0][2]=a08;
+  if (res[0]!=0) res[0][3]=a03;
+  if (res[0]!=0) res[0][4]=a02;
+  a06=sin(a06);
+  a05=(a05*a06);
+  a12=sin(a12);
+  a10=(a10*a12);
+  a05=(a05-a10);
+  a14=(a14*a06);
+  a05=(a05+a14);
+  if (res[0]!=0) res[0][5]=a05;
+  if (res[0]!=0) res[0][6]=a08;
+  if (res[0]!=0) res[0][7]=a05;
+  a05=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a05=(a05+a08);
+  a04=casadi_sq(a04);
+  a04=(a04*a00);
+  a05=(a05+a04);
+  a04=casadi_sq(a09);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=casadi_sq(a13);
+  a04=(a04*a01);
+  a05=(a05+a04);
+  a04=-2.;
+  a04=(a04*a09);
+  a04=(a04*a13);
+  a04=(a04*a01);
+  a11=cos(a11);
+  a04=(a04*a11);
+  a05=(a05+a04);
+  if (res[0]!=0) res[0][8]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_mass_matrix_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_mass_matrix_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_mass_matrix_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_mass_matrix_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_mass_matrix_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_mass_matrix_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_mass_matrix_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_mass_matrix_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_mass_matrix_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_flight_bounced_mass_matrix_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_mass_matrix_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_mass_matrix_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_mass_matrix_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_mass_matrix_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_flight_bounced_max_duration:(p[16])->(T_max) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=60.;
+  a1=arg[0]? arg[0][9] : 0;
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_max_duration_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_max_duration_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_max_duration_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_max_duration_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_max_duration_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_max_duration_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_max_duration_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_max_duration_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_max_duration_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_flight_bounced_max_duration_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_max_duration_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_max_duration_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "T_max";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_max_duration_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_max_duration_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_flight_bounced_motor:(x[7],p[16])->(torque,power) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43;
+  a00=arg[1]? arg[1][6] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][3] : 0;
+  a05=(a04*a01);
+  a06=arg[0]? arg[0][2] : 0;
+  a07=cos(a06);
+  a08=(a05*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a09*a02);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a13=sin(a12);
+  a14=(a11*a13);
+  a15=(a06+a14);
+  a16=cos(a15);
+  a17=(a10*a16);
+  a08=(a08-a17);
+  a17=arg[1]? arg[1][2] : 0;
+  a18=(a17*a02);
+  a19=(a18*a07);
+  a08=(a08+a19);
+  a19=(a03*a08);
+  a20=arg[1]? arg[1][5] : 0;
+  a20=(a20+a00);
+  a21=casadi_sq(a04);
+  a21=(a21*a01);
+  a20=(a20+a21);
+  a21=casadi_sq(a09);
+  a22=(a21*a02);
+  a20=(a20+a22);
+  a23=casadi_sq(a17);
+  a23=(a23*a02);
+  a20=(a20+a23);
+  a23=-2.;
+  a24=(a23*a09);
+  a24=(a24*a17);
+  a24=(a24*a02);
+  a25=cos(a14);
+  a24=(a24*a25);
+  a20=(a20+a24);
+  a20=(a03*a20);
+  a06=sin(a06);
+  a24=(a05*a06);
+  a15=sin(a15);
+  a26=(a10*a15);
+  a24=(a24-a26);
+  a26=(a18*a06);
+  a24=(a24+a26);
+  a26=casadi_sq(a24);
+  a26=(a20-a26);
+  a27=(a03*a26);
+  a28=(a08*a19);
+  a27=(a27-a28);
+  a19=(a19/a27);
+  a28=arg[0]? arg[0][5] : 0;
+  a29=casadi_sq(a28);
+  a30=(a10*a29);
+  a31=(a30*a15);
+  a05=(a05*a29);
+  a32=(a05*a06);
+  a31=(a31-a32);
+  a18=(a18*a29);
+  a32=(a18*a06);
+  a31=(a31-a32);
+  a32=(a11*a09);
+  a33=(a32*a02);
+  a34=arg[1]? arg[1][9] : 0;
+  a35=casadi_sq(a34);
+  a33=(a33*a35);
+  a33=(a33*a13);
+  a36=(a33*a16);
+  a31=(a31+a36);
+  a36=casadi_sq(a11);
+  a36=(a36*a09);
+  a37=(a36*a02);
+  a37=(a37*a35);
+  a38=(a37*a15);
+  a12=cos(a12);
+  a39=casadi_sq(a12);
+  a38=(a38*a39);
+  a31=(a31+a38);
+  a38=2.;
+  a38=(a38*a11);
+  a38=(a38*a09);
+  a40=(a38*a02);
+  a40=(a40*a34);
+  a40=(a40*a28);
+  a40=(a40*a15);
+  a40=(a40*a12);
+  a31=(a31+a40);
+  a19=(a19*a31);
+  a40=(a03*a24);
+  a40=(a40/a27);
+  a41=arg[1]? arg[1][8] : 0;
+  a42=(a41*a01);
+  a43=(a41*a02);
+  a42=(a42+a43);
+  a05=(a05*a07);
+  a42=(a42+a05);
+  a30=(a30*a16);
+  a42=(a42-a30);
+  a18=(a18*a07);
+  a42=(a42+a18);
+  a33=(a33*a15);
+  a42=(a42+a33);
+  a37=(a37*a39);
+  a37=(a37*a16);
+  a42=(a42-a37);
+  a23=(a23*a11);
+  a23=(a23*a09);
+  a23=(a23*a02);
+  a23=(a23*a34);
+  a23=(a23*a28);
+  a23=(a23*a12);
+  a23=(a23*a16);
+  a42=(a42+a23);
+  a23=(a40*a42);
+  a19=(a19+a23);
+  a23=casadi_sq(a03);
+  a23=(a23/a27);
+  a04=(a04*a41);
+  a04=(a04*a01);
+  a04=(a04*a06);
+  a01=(a11*a00);
+  a01=(a01*a35);
+  a01=(a01*a13);
+  a04=(a04-a01);
+  a37=(a09*a41);
+  a37=(a37*a02);
+  a37=(a37*a15);
+  a04=(a04-a37);
+  a41=(a41*a17);
+  a41=(a41*a02);
+  a41=(a41*a06);
+  a04=(a04+a41);
+  a21=(a11*a21);
+  a21=(a21*a02);
+  a21=(a21*a35);
+  a21=(a21*a13);
+  a04=(a04-a21);
+  a32=(a32*a17);
+  a32=(a32*a02);
+  a32=(a32*a35);
+  a32=(a32*a13);
+  a32=(a32*a25);
+  a04=(a04+a32);
+  a36=(a36*a17);
+  a36=(a36*a02);
+  a36=(a36*a35);
+  a14=sin(a14);
+  a36=(a36*a14);
+  a36=(a36*a39);
+  a04=(a04+a36);
+  a38=(a38*a17);
+  a38=(a38*a02);
+  a38=(a38*a34);
+  a38=(a38*a28);
+  a38=(a38*a14);
+  a38=(a38*a12);
+  a04=(a04+a38);
+  a23=(a23*a04);
+  a19=(a19-a23);
+  a00=(a00*a19);
+  a22=(a22*a19);
+  a00=(a00+a22);
+  a00=(a00-a01);
+  a00=(a00-a37);
+  a03=(a08*a03);
+  a03=(a03/a27);
+  a03=(a03*a04);
+  a26=(a26/a27);
+  a26=(a26*a31);
+  a37=(a08*a24);
+  a37=(a37/a27);
+  a37=(a37*a42);
+  a26=(a26+a37);
+  a03=(a03-a26);
+  a03=(a10*a03);
+  a03=(a03*a16);
+  a00=(a00-a03);
+  a40=(a40*a04);
+  a24=(a24*a08);
+  a24=(a24/a27);
+  a24=(a24*a31);
+  a08=casadi_sq(a08);
+  a20=(a20-a08);
+  a20=(a20/a27);
+  a20=(a20*a42);
+  a24=(a24+a20);
+  a40=(a40-a24);
+  a10=(a10*a40);
+  a10=(a10*a15);
+  a00=(a00-a10);
+  a00=(a00-a21);
+  a09=(a09*a17);
+  a09=(a09*a02);
+  a19=(a09*a19);
+  a19=(a19*a25);
+  a00=(a00-a19);
+  a09=(a09*a29);
+  a09=(a09*a14);
+  a00=(a00-a09);
+  if (res[0]!=0) res[0][0]=a00;
+  a11=(a11*a34);
+  a11=(a11*a12);
+  a00=(a00*a11);
+  if (res[1]!=0) res[1][0]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_motor_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_motor_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_motor_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_motor_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_motor_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_motor_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_motor_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_motor_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_motor_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_flight_bounced_motor_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_motor_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_motor_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "torque";
+    case 1: return "power";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_motor_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_motor_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_motor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_motor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_flight_bounced_rhs:(x[7],p[16])->(xdot[7]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33;
+  a00=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1]? arg[1][3] : 0;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=(a01*a02);
+  a04=arg[0]? arg[0][2] : 0;
+  a05=cos(a04);
+  a06=(a03*a05);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=arg[1]? arg[1][1] : 0;
+  a09=(a07*a08);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a12=sin(a11);
+  a13=(a10*a12);
+  a14=(a04+a13);
+  a15=cos(a14);
+  a16=(a09*a15);
+  a06=(a06-a16);
+  a16=arg[1]? arg[1][2] : 0;
+  a17=(a16*a08);
+  a18=(a17*a05);
+  a06=(a06+a18);
+  a18=(a02+a08);
+  a19=(a06*a18);
+  a20=arg[1]? arg[1][5] : 0;
+  a21=arg[1]? arg[1][6] : 0;
+  a20=(a20+a21);
+  a22=casadi_sq(a01);
+  a22=(a22*a02);
+  a20=(a20+a22);
+  a22=casadi_sq(a07);
+  a23=(a22*a08);
+  a20=(a20+a23);
+  a23=casadi_sq(a16);
+  a23=(a23*a08);
+  a20=(a20+a23);
+  a23=-2.;
+  a24=(a23*a07);
+  a24=(a24*a16);
+  a24=(a24*a08);
+  a25=cos(a13);
+  a24=(a24*a25);
+  a20=(a20+a24);
+  a20=(a18*a20);
+  a04=sin(a04);
+  a24=(a03*a04);
+  a14=sin(a14);
+  a26=(a09*a14);
+  a24=(a24-a26);
+  a26=(a17*a04);
+  a24=(a24+a26);
+  a26=casadi_sq(a24);
+  a26=(a20-a26);
+  a27=(a18*a26);
+  a28=(a18*a06);
+  a29=(a06*a28);
+  a27=(a27-a29);
+  a19=(a19/a27);
+  a29=arg[1]? arg[1][8] : 0;
+  a01=(a01*a29);
+  a01=(a01*a02);
+  a01=(a01*a04);
+  a21=(a10*a21);
+  a30=arg[1]? arg[1][9] : 0;
+  a31=casadi_sq(a30);
+  a21=(a21*a31);
+  a21=(a21*a12);
+  a01=(a01-a21);
+  a21=(a07*a29);
+  a21=(a21*a08);
+  a21=(a21*a14);
+  a01=(a01-a21);
+  a21=(a29*a16);
+  a21=(a21*a08);
+  a21=(a21*a04);
+  a01=(a01+a21);
+  a22=(a10*a22);
+  a22=(a22*a08);
+  a22=(a22*a31);
+  a22=(a22*a12);
+  a01=(a01-a22);
+  a22=(a10*a07);
+  a21=(a22*a16);
+  a21=(a21*a08);
+  a21=(a21*a31);
+  a21=(a21*a12);
+  a21=(a21*a25);
+  a01=(a01+a21);
+  a21=casadi_sq(a10);
+  a21=(a21*a07);
+  a25=(a21*a16);
+  a25=(a25*a08);
+  a25=(a25*a31);
+  a13=sin(a13);
+  a25=(a25*a13);
+  a11=cos(a11);
+  a32=casadi_sq(a11);
+  a25=(a25*a32);
+  a01=(a01+a25);
+  a25=2.;
+  a25=(a25*a10);
+  a25=(a25*a07);
+  a16=(a25*a16);
+  a16=(a16*a08);
+  a16=(a16*a30);
+  a16=(a16*a00);
+  a16=(a16*a13);
+  a16=(a16*a11);
+  a01=(a01+a16);
+  a19=(a19*a01);
+  a26=(a26/a27);
+  a16=casadi_sq(a00);
+  a09=(a09*a16);
+  a13=(a09*a14);
+  a03=(a03*a16);
+  a33=(a03*a04);
+  a13=(a13-a33);
+  a17=(a17*a16);
+  a04=(a17*a04);
+  a13=(a13-a04);
+  a22=(a22*a08);
+  a22=(a22*a31);
+  a22=(a22*a12);
+  a12=(a22*a15);
+  a13=(a13+a12);
+  a21=(a21*a08);
+  a21=(a21*a31);
+  a31=(a21*a14);
+  a31=(a31*a32);
+  a13=(a13+a31);
+  a25=(a25*a08);
+  a25=(a25*a30);
+  a25=(a25*a00);
+  a25=(a25*a14);
+  a25=(a25*a11);
+  a13=(a13+a25);
+  a26=(a26*a13);
+  a25=(a06*a24);
+  a25=(a25/a27);
+  a02=(a29*a02);
+  a29=(a29*a08);
+  a02=(a02+a29);
+  a03=(a03*a05);
+  a02=(a02+a03);
+  a09=(a09*a15);
+  a02=(a02-a09);
+  a17=(a17*a05);
+  a02=(a02+a17);
+  a22=(a22*a14);
+  a02=(a02+a22);
+  a21=(a21*a32);
+  a21=(a21*a15);
+  a02=(a02-a21);
+  a23=(a23*a10);
+  a23=(a23*a07);
+  a23=(a23*a08);
+  a23=(a23*a30);
+  a23=(a23*a00);
+  a23=(a23*a11);
+  a23=(a23*a15);
+  a02=(a02+a23);
+  a25=(a25*a02);
+  a26=(a26+a25);
+  a19=(a19-a26);
+  if (res[0]!=0) res[0][3]=a19;
+  a19=(a18*a24);
+  a19=(a19/a27);
+  a26=(a19*a01);
+  a24=(a24*a06);
+  a24=(a24/a27);
+  a24=(a24*a13);
+  a06=casadi_sq(a06);
+  a20=(a20-a06);
+  a20=(a20/a27);
+  a20=(a20*a02);
+  a24=(a24+a20);
+  a26=(a26-a24);
+  if (res[0]!=0) res[0][4]=a26;
+  a28=(a28/a27);
+  a28=(a28*a13);
+  a19=(a19*a02);
+  a28=(a28+a19);
+  a18=casadi_sq(a18);
+  a18=(a18/a27);
+  a18=(a18*a01);
+  a28=(a28-a18);
+  if (res[0]!=0) res[0][5]=a28;
+  if (res[0]!=0) res[0][6]=a30;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f11(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_rhs_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_rhs_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_rhs_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_rhs_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_rhs_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_rhs_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_rhs_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_rhs_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_rhs_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_flight_bounced_rhs_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_rhs_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_rhs_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_rhs_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_rhs_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_flight_bounced_rhs_nd:(xhat[7],groups[13])->(xhat_dot[7]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  a00=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][2]=a00;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=arg[1]? arg[1][3] : 0;
+  a03=(a01*a02);
+  a04=1.;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04+a05);
+  a07=(a03/a06);
+  a08=arg[0]? arg[0][2] : 0;
+  a09=cos(a08);
+  a10=(a07*a09);
+  a11=(a02*a05);
+  a12=(a11/a06);
+  a13=(a12*a09);
+  a10=(a10+a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a03*a13);
+  a14=(a14*a05);
+  a15=(a14/a06);
+  a16=arg[1]? arg[1][5] : 0;
+  a17=arg[0]? arg[0][6] : 0;
+  a18=sin(a17);
+  a19=(a16*a18);
+  a20=(a08+a19);
+  a21=cos(a20);
+  a22=(a15*a21);
+  a10=(a10-a22);
+  a22=arg[1]? arg[1][6] : 0;
+  a23=(a22/a06);
+  a24=arg[1]? arg[1][7] : 0;
+  a25=(a24/a06);
+  a23=(a23+a25);
+  a25=casadi_sq(a01);
+  a26=casadi_sq(a02);
+  a27=(a25*a26);
+  a28=(a27/a06);
+  a23=(a23+a28);
+  a28=(a26*a05);
+  a28=(a28/a06);
+  a23=(a23+a28);
+  a22=(a05*a22);
+  a22=(a22/a06);
+  a23=(a23+a22);
+  a22=(a05*a24);
+  a22=(a22/a06);
+  a23=(a23+a22);
+  a22=casadi_sq(a13);
+  a27=(a27*a22);
+  a27=(a27*a05);
+  a27=(a27/a06);
+  a23=(a23+a27);
+  a27=-2.;
+  a28=(a27*a01);
+  a28=(a28*a26);
+  a28=(a28*a13);
+  a28=(a28*a05);
+  a28=(a28/a06);
+  a29=cos(a19);
+  a28=(a28*a29);
+  a23=(a23+a28);
+  a08=sin(a08);
+  a07=(a07*a08);
+  a12=(a12*a08);
+  a07=(a07+a12);
+  a20=sin(a20);
+  a15=(a15*a20);
+  a07=(a07-a15);
+  a15=casadi_sq(a07);
+  a15=(a23-a15);
+  a12=casadi_sq(a10);
+  a28=(a15-a12);
+  a30=(a10/a28);
+  a31=arg[1]? arg[1][4] : 0;
+  a32=(a31*a01);
+  a32=(a32*a02);
+  a33=(a32/a06);
+  a33=(a33*a08);
+  a34=(a16*a24);
+  a34=(a34/a06);
+  a34=(a34*a18);
+  a35=(a16*a05);
+  a35=(a35*a24);
+  a35=(a35/a06);
+  a35=(a35*a18);
+  a34=(a34+a35);
+  a33=(a33-a34);
+  a34=(a31*a02);
+  a34=(a34*a05);
+  a34=(a34/a06);
+  a34=(a34*a08);
+  a33=(a33+a34);
+  a25=(a16*a25);
+  a25=(a25*a26);
+  a25=(a25*a22);
+  a25=(a25*a05);
+  a25=(a25/a06);
+  a25=(a25*a18);
+  a33=(a33-a25);
+  a32=(a32*a13);
+  a32=(a32*a05);
+  a32=(a32/a06);
+  a32=(a32*a20);
+  a33=(a33-a32);
+  a32=(a16*a01);
+  a25=(a32*a26);
+  a25=(a25*a13);
+  a25=(a25*a05);
+  a25=(a25/a06);
+  a25=(a25*a18);
+  a25=(a25*a29);
+  a33=(a33+a25);
+  a25=casadi_sq(a16);
+  a25=(a25*a01);
+  a29=(a25*a26);
+  a29=(a29*a13);
+  a29=(a29*a05);
+  a29=(a29/a06);
+  a19=sin(a19);
+  a29=(a29*a19);
+  a17=cos(a17);
+  a22=casadi_sq(a17);
+  a29=(a29*a22);
+  a33=(a33+a29);
+  a29=2.;
+  a29=(a29*a16);
+  a29=(a29*a01);
+  a26=(a29*a26);
+  a26=(a26*a13);
+  a26=(a26*a05);
+  a26=(a26*a00);
+  a26=(a26/a06);
+  a26=(a26*a19);
+  a26=(a26*a17);
+  a33=(a33+a26);
+  a26=(a30*a33);
+  a15=(a15/a28);
+  a19=casadi_sq(a00);
+  a14=(a14*a19);
+  a14=(a14/a06);
+  a34=(a14*a20);
+  a03=(a03*a19);
+  a03=(a03/a06);
+  a35=(a03*a08);
+  a11=(a11*a19);
+  a11=(a11/a06);
+  a08=(a11*a08);
+  a35=(a35+a08);
+  a34=(a34-a35);
+  a32=(a32*a02);
+  a32=(a32*a13);
+  a32=(a32*a05);
+  a32=(a32/a06);
+  a32=(a32*a18);
+  a18=(a32*a21);
+  a34=(a34+a18);
+  a25=(a25*a02);
+  a25=(a25*a13);
+  a25=(a25*a05);
+  a25=(a25/a06);
+  a18=(a25*a20);
+  a18=(a18*a22);
+  a34=(a34+a18);
+  a29=(a29*a02);
+  a29=(a29*a13);
+  a29=(a29*a05);
+  a29=(a29*a00);
+  a29=(a29/a06);
+  a29=(a29*a20);
+  a29=(a29*a17);
+  a34=(a34+a29);
+  a15=(a15*a34);
+  a29=(a10*a07);
+  a29=(a29/a28);
+  a18=(a31/a06);
+  a31=(a31*a05);
+  a31=(a31/a06);
+  a18=(a18+a31);
+  a03=(a03*a09);
+  a18=(a18+a03);
+  a11=(a11*a09);
+  a18=(a18+a11);
+  a14=(a14*a21);
+  a18=(a18-a14);
+  a32=(a32*a20);
+  a18=(a18+a32);
+  a25=(a25*a22);
+  a25=(a25*a21);
+  a18=(a18-a25);
+  a27=(a27*a16);
+  a27=(a27*a01);
+  a27=(a27*a02);
+  a27=(a27*a13);
+  a27=(a27*a05);
+  a27=(a27*a00);
+  a27=(a27/a06);
+  a27=(a27*a17);
+  a27=(a27*a21);
+  a18=(a18+a27);
+  a29=(a29*a18);
+  a15=(a15+a29);
+  a26=(a26-a15);
+  if (res[0]!=0) res[0][3]=a26;
+  a26=(a07/a28);
+  a15=(a26*a33);
+  a07=(a07*a10);
+  a07=(a07/a28);
+  a07=(a07*a34);
+  a23=(a23-a12);
+  a23=(a23/a28);
+  a23=(a23*a18);
+  a07=(a07+a23);
+  a15=(a15-a07);
+  if (res[0]!=0) res[0][4]=a15;
+  a30=(a30*a34);
+  a26=(a26*a18);
+  a30=(a30+a26);
+  a33=(a33/a28);
+  a30=(a30-a33);
+  if (res[0]!=0) res[0][5]=a30;
+  if (res[0]!=0) res[0][6]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f12(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_rhs_nd_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_rhs_nd_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_rhs_nd_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_rhs_nd_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_rhs_nd_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_rhs_nd_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_rhs_nd_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_rhs_nd_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_rhs_nd_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_flight_bounced_rhs_nd_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_rhs_nd_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "xhat";
+    case 1: return "groups";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_rhs_nd_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xhat_dot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_rhs_nd_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s8;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_rhs_nd_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_rhs_nd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_rhs_nd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_flight_bounced_state_scale:(p[16])->(scale[7]) */
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0]? arg[0][7] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  a1=1.;
+  if (res[0]!=0) res[0][2]=a1;
+  a2=arg[0]? arg[0][9] : 0;
+  a0=(a0*a2);
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a2;
+  if (res[0]!=0) res[0][6]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f13(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_state_scale_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_state_scale_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_state_scale_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_state_scale_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_state_scale_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_state_scale_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_flight_bounced_state_scale_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_state_scale_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_flight_bounced_state_scale_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_flight_bounced_state_scale_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_state_scale_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_flight_bounced_state_scale_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "scale";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_state_scale_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_flight_bounced_state_scale_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_state_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_flight_bounced_state_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_flight_drawing:(x[7],p[16])->(points[8]) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -828,7 +3163,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_drawing_alloc_mem(void) {
@@ -914,8 +3249,8 @@ CASADI_SYMBOL_EXPORT int dsac_flight_drawing_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_flight_energy:(x[7],p[14])->(E) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_flight_energy:(x[7],p[16])->(E) */
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1075,7 +3410,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_energy_alloc_mem(void) {
@@ -1161,8 +3496,8 @@ CASADI_SYMBOL_EXPORT int dsac_flight_energy_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_flight_kinematics:(x[7],p[14])->(bodies[12]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_flight_kinematics:(x[7],p[16])->(bodies[12]) */
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1238,7 +3573,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_kinematics_alloc_mem(void) {
@@ -1324,8 +3659,8 @@ CASADI_SYMBOL_EXPORT int dsac_flight_kinematics_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_flight_mass_matrix:(x[7],p[14])->(M[3x3]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_flight_mass_matrix:(x[7],p[16])->(M[3x3]) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1393,7 +3728,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_mass_matrix_alloc_mem(void) {
@@ -1479,8 +3814,8 @@ CASADI_SYMBOL_EXPORT int dsac_flight_mass_matrix_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_flight_max_duration:(p[14])->(T_max) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_flight_max_duration:(p[16])->(T_max) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1493,7 +3828,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_max_duration_alloc_mem(void) {
@@ -1577,8 +3912,8 @@ CASADI_SYMBOL_EXPORT int dsac_flight_max_duration_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_flight_motor:(x[7],p[14])->(torque,power) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_flight_motor:(x[7],p[16])->(torque,power) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1799,7 +4134,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_motor_alloc_mem(void) {
@@ -1887,8 +4222,8 @@ CASADI_SYMBOL_EXPORT int dsac_flight_motor_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_flight_rhs:(x[7],p[14])->(xdot[7]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_flight_rhs:(x[7],p[16])->(xdot[7]) */
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2092,7 +4427,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_rhs_alloc_mem(void) {
@@ -2178,8 +4513,8 @@ CASADI_SYMBOL_EXPORT int dsac_flight_rhs_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_flight_rhs_nd:(xhat[7],groups[11])->(xhat_dot[7]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_flight_rhs_nd:(xhat[7],groups[13])->(xhat_dot[7]) */
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2415,7 +4750,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_rhs_nd_alloc_mem(void) {
@@ -2501,8 +4836,8 @@ CASADI_SYMBOL_EXPORT int dsac_flight_rhs_nd_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_flight_state_scale:(p[14])->(scale[7]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_flight_state_scale:(p[16])->(scale[7]) */
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2522,7 +4857,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_flight_state_scale_alloc_mem(void) {
@@ -2606,8 +4941,8 @@ CASADI_SYMBOL_EXPORT int dsac_flight_state_scale_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_groups_to_params:(groups[11],p[14])->(p_new[14]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_groups_to_params:(groups[13],p[16])->(p_new[16]) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2643,24 +4978,30 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][7]=a2;
   a4=arg[0]? arg[0][4] : 0;
   a4=(a4*a2);
-  a2=arg[1]? arg[1][9] : 0;
-  a3=casadi_sq(a2);
-  a4=(a4*a3);
+  a3=arg[1]? arg[1][9] : 0;
+  a0=casadi_sq(a3);
+  a4=(a4*a0);
   if (res[0]!=0) res[0][8]=a4;
-  if (res[0]!=0) res[0][9]=a2;
-  a2=arg[0]? arg[0][5] : 0;
-  if (res[0]!=0) res[0][10]=a2;
-  a2=arg[0]? arg[0][8] : 0;
-  if (res[0]!=0) res[0][11]=a2;
-  a2=arg[0]? arg[0][9] : 0;
-  if (res[0]!=0) res[0][12]=a2;
-  a2=arg[0]? arg[0][10] : 0;
+  if (res[0]!=0) res[0][9]=a3;
+  a4=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][10]=a4;
+  a4=arg[0]? arg[0][8] : 0;
+  if (res[0]!=0) res[0][11]=a4;
+  a4=arg[0]? arg[0][9] : 0;
+  if (res[0]!=0) res[0][12]=a4;
+  a2=(a2*a3);
+  a3=arg[0]? arg[0][10] : 0;
+  a2=(a2*a3);
   if (res[0]!=0) res[0][13]=a2;
+  a2=arg[0]? arg[0][11] : 0;
+  if (res[0]!=0) res[0][14]=a2;
+  a2=arg[0]? arg[0][12] : 0;
+  if (res[0]!=0) res[0][15]=a2;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_groups_to_params(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_groups_to_params_alloc_mem(void) {
@@ -2746,8 +5087,8 @@ CASADI_SYMBOL_EXPORT int dsac_groups_to_params_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_guard_body_touches_far_wall_in_flight:(x[7],p[14])->(g) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_far_wall_in_flight:(x[7],p[16])->(g) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2774,7 +5115,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_alloc_mem(void) {
@@ -2860,21 +5201,351 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_body_touches_far_wall_in_flight_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_far_wall_in_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f25(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_flight_bounced_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f26(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=arg[1]? arg[1][10] : 0;
+  a2=arg[0]? arg[0][6] : 0;
+  a3=sin(a2);
+  a3=(a1*a3);
+  a3=(a0+a3);
+  a3=cos(a3);
+  a4=arg[1]? arg[1][4] : 0;
+  a3=(a3*a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][2] : 0;
+  a0=(a0*a4);
+  a0=(a3-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=cos(a2);
+  a1=(a1*a3);
+  a2=(a2*a1);
+  if (res[0]!=0) res[0][2]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f27(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_far_wall_in_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_far_wall_in_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_far_wall_in_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_far_wall_in_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_far_wall_in_flight_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f28(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled_alloc_mem(void) {
@@ -2960,8 +5631,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_enabled_work
   return 0;
 }
 
-/* dsac_guard_body_touches_far_wall_in_flight_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_far_wall_in_flight_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2990,7 +5661,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f29(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac_alloc_mem(void) {
@@ -3076,8 +5747,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_flight_jac_work_byt
   return 0;
 }
 
-/* dsac_guard_body_touches_far_wall_in_stance:(x[7],p[14])->(g) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_far_wall_in_stance:(x[7],p[16])->(g) */
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3104,7 +5775,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_alloc_mem(void) {
@@ -3190,21 +5861,21 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_body_touches_far_wall_in_stance_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_far_wall_in_stance_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f31(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled_alloc_mem(void) {
@@ -3290,8 +5961,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_enabled_work
   return 0;
 }
 
-/* dsac_guard_body_touches_far_wall_in_stance_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_far_wall_in_stance_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3320,7 +5991,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f32(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac_alloc_mem(void) {
@@ -3406,8 +6077,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_jac_work_byt
   return 0;
 }
 
-/* dsac_guard_body_touches_far_wall_in_stance_slip_neg:(x[7],p[14])->(g) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_far_wall_in_stance_slip_neg:(x[7],p[16])->(g) */
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3434,7 +6105,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f33(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_alloc_mem(void) {
@@ -3520,21 +6191,21 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_wor
   return 0;
 }
 
-/* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f34(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_enabled_alloc_mem(void) {
@@ -3620,8 +6291,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_ena
   return 0;
 }
 
-/* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3650,7 +6321,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac_alloc_mem(void) {
@@ -3736,8 +6407,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_neg_jac
   return 0;
 }
 
-/* dsac_guard_body_touches_far_wall_in_stance_slip_pos:(x[7],p[14])->(g) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_far_wall_in_stance_slip_pos:(x[7],p[16])->(g) */
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3764,7 +6435,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f36(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_alloc_mem(void) {
@@ -3850,21 +6521,21 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_wor
   return 0;
 }
 
-/* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_enabled_alloc_mem(void) {
@@ -3950,8 +6621,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_ena
   return 0;
 }
 
-/* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3980,7 +6651,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac_alloc_mem(void) {
@@ -4066,8 +6737,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_far_wall_in_stance_slip_pos_jac
   return 0;
 }
 
-/* dsac_guard_body_touches_takeoff_wall_in_flight:(x[7],p[14])->(g) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_takeoff_wall_in_flight:(x[7],p[16])->(g) */
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4094,7 +6765,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_alloc_mem(void) {
@@ -4180,21 +6851,352 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_work_byt
   return 0;
 }
 
-/* dsac_guard_body_touches_takeoff_wall_in_flight_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_takeoff_wall_in_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][4] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a3=arg[1]? arg[1][10] : 0;
+  a4=arg[0]? arg[0][6] : 0;
+  a4=sin(a4);
+  a3=(a3*a4);
+  a3=(a2+a3);
+  a3=sin(a3);
+  a1=(a1*a3);
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f40(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f41(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=cos(a0);
+  a2=arg[1]? arg[1][2] : 0;
+  a1=(a1*a2);
+  a2=arg[1]? arg[1][10] : 0;
+  a3=arg[0]? arg[0][6] : 0;
+  a4=sin(a3);
+  a4=(a2*a4);
+  a0=(a0+a4);
+  a0=cos(a0);
+  a4=arg[1]? arg[1][4] : 0;
+  a0=(a0*a4);
+  a1=(a1-a0);
+  if (res[0]!=0) res[0][1]=a1;
+  a3=cos(a3);
+  a2=(a2*a0);
+  a3=(a3*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f42(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_body_touches_takeoff_wall_in_flight_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f43(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_alloc_mem(void) {
@@ -4280,8 +7282,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_
   return 0;
 }
 
-/* dsac_guard_body_touches_takeoff_wall_in_flight_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_takeoff_wall_in_flight_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4311,7 +7313,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f44(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac_alloc_mem(void) {
@@ -4397,8 +7399,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_flight_jac_work
   return 0;
 }
 
-/* dsac_guard_body_touches_takeoff_wall_in_stance:(x[7],p[14])->(g) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_takeoff_wall_in_stance:(x[7],p[16])->(g) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4425,7 +7427,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f45(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_alloc_mem(void) {
@@ -4511,21 +7513,21 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_work_byt
   return 0;
 }
 
-/* dsac_guard_body_touches_takeoff_wall_in_stance_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_takeoff_wall_in_stance_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f46(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_alloc_mem(void) {
@@ -4611,8 +7613,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_enabled_
   return 0;
 }
 
-/* dsac_guard_body_touches_takeoff_wall_in_stance_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_takeoff_wall_in_stance_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4642,7 +7644,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f47(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac_alloc_mem(void) {
@@ -4728,8 +7730,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_jac_work
   return 0;
 }
 
-/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg:(x[7],p[14])->(g) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg:(x[7],p[16])->(g) */
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4756,7 +7758,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f48(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_alloc_mem(void) {
@@ -4842,21 +7844,21 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg
   return 0;
 }
 
-/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f49(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_enabled_alloc_mem(void) {
@@ -4942,8 +7944,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg
   return 0;
 }
 
-/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4973,7 +7975,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f50(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac_alloc_mem(void) {
@@ -5059,8 +8061,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_neg
   return 0;
 }
 
-/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos:(x[7],p[14])->(g) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos:(x[7],p[16])->(g) */
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5087,7 +8089,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f51(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_alloc_mem(void) {
@@ -5173,21 +8175,21 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos
   return 0;
 }
 
-/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f52(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_enabled_alloc_mem(void) {
@@ -5273,8 +8275,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos
   return 0;
 }
 
-/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5304,7 +8306,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f53(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac_alloc_mem(void) {
@@ -5390,8 +8392,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_body_touches_takeoff_wall_in_stance_slip_pos
   return 0;
 }
 
-/* dsac_guard_fall_back:(x[7],p[14])->(g) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_fall_back:(x[7],p[16])->(g) */
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5405,7 +8407,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f54(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_alloc_mem(void) {
@@ -5491,8 +8493,208 @@ CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* dsac_guard_fall_back_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_fall_back_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f55(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_fall_back_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_fall_back_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_fall_back_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_fall_back_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_fall_back_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_fall_back_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_fall_back_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_fall_back_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_fall_back_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_fall_back_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f56(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_fall_back_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_fall_back_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_fall_back_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_fall_back_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_fall_back_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_fall_back_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_fall_back_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_fall_back_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_fall_back_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_fall_back_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_fall_back_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -5504,7 +8706,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f57(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac_alloc_mem(void) {
@@ -5590,8 +8792,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_fall_back_jac_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_guard_hinge_touches_far_wall_in_flight:(x[7],p[14])->(g) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_flight:(x[7],p[16])->(g) */
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5609,7 +8811,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f58(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_alloc_mem(void) {
@@ -5695,21 +8897,330 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_work_bytes(
   return 0;
 }
 
-/* dsac_guard_hinge_touches_far_wall_in_flight_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0-a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f59(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f60(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,2nz]) */
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f61(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_far_wall_in_flight_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f62(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled_alloc_mem(void) {
@@ -5795,8 +9306,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_enabled_wor
   return 0;
 }
 
-/* dsac_guard_hinge_touches_far_wall_in_flight_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_flight_jac:(x[7],p[16])->(dg_dx[1x7,2nz]) */
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5813,7 +9324,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f63(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac_alloc_mem(void) {
@@ -5899,8 +9410,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_flight_jac_work_by
   return 0;
 }
 
-/* dsac_guard_hinge_touches_far_wall_in_stance:(x[7],p[14])->(g) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_stance:(x[7],p[16])->(g) */
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5918,7 +9429,7 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
+  return casadi_f64(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_alloc_mem(void) {
@@ -6004,21 +9515,21 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_work_bytes(
   return 0;
 }
 
-/* dsac_guard_hinge_touches_far_wall_in_stance_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_stance_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f65(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled_alloc_mem(void) {
@@ -6104,8 +9615,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_enabled_wor
   return 0;
 }
 
-/* dsac_guard_hinge_touches_far_wall_in_stance_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_stance_jac:(x[7],p[16])->(dg_dx[1x7,2nz]) */
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6122,7 +9633,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f66(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac_alloc_mem(void) {
@@ -6208,8 +9719,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_jac_work_by
   return 0;
 }
 
-/* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg:(x[7],p[14])->(g) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg:(x[7],p[16])->(g) */
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6227,7 +9738,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f67(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_alloc_mem(void) {
@@ -6313,21 +9824,21 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_wo
   return 0;
 }
 
-/* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f46(arg, res, iw, w, mem);
+  return casadi_f68(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_enabled_alloc_mem(void) {
@@ -6413,8 +9924,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_en
   return 0;
 }
 
-/* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
-static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7,2nz]) */
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6431,7 +9942,7 @@ static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f47(arg, res, iw, w, mem);
+  return casadi_f69(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_jac_alloc_mem(void) {
@@ -6517,8 +10028,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_neg_ja
   return 0;
 }
 
-/* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos:(x[7],p[14])->(g) */
-static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos:(x[7],p[16])->(g) */
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6536,7 +10047,7 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f48(arg, res, iw, w, mem);
+  return casadi_f70(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_alloc_mem(void) {
@@ -6622,21 +10133,21 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_wo
   return 0;
 }
 
-/* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f49(arg, res, iw, w, mem);
+  return casadi_f71(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_enabled_alloc_mem(void) {
@@ -6722,8 +10233,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_en
   return 0;
 }
 
-/* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
-static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7,2nz]) */
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6740,7 +10251,7 @@ static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f50(arg, res, iw, w, mem);
+  return casadi_f72(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_jac_alloc_mem(void) {
@@ -6826,8 +10337,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_far_wall_in_stance_slip_pos_ja
   return 0;
 }
 
-/* dsac_guard_hinge_touches_takeoff_wall_in_flight:(x[7],p[14])->(g) */
-static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_takeoff_wall_in_flight:(x[7],p[16])->(g) */
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6845,7 +10356,7 @@ static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f51(arg, res, iw, w, mem);
+  return casadi_f73(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_alloc_mem(void) {
@@ -6931,21 +10442,329 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_work_by
   return 0;
 }
 
-/* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[1]? arg[1][7] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0+a1);
+  a1=arg[1]? arg[1][2] : 0;
+  a2=arg[0]? arg[0][2] : 0;
+  a2=sin(a2);
+  a1=(a1*a2);
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f74(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f75(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,2nz]) */
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[1]? arg[1][2] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a1=cos(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f76(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-5.0000000000000000e-01;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f52(arg, res, iw, w, mem);
+  return casadi_f77(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_alloc_mem(void) {
@@ -7031,8 +10850,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled
   return 0;
 }
 
-/* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
-static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_takeoff_wall_in_flight_jac:(x[7],p[16])->(dg_dx[1x7,2nz]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7048,7 +10867,7 @@ static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f53(arg, res, iw, w, mem);
+  return casadi_f78(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_alloc_mem(void) {
@@ -7134,8 +10953,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_flight_jac_wor
   return 0;
 }
 
-/* dsac_guard_hinge_touches_takeoff_wall_in_stance:(x[7],p[14])->(g) */
-static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance:(x[7],p[16])->(g) */
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7153,7 +10972,7 @@ static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f54(arg, res, iw, w, mem);
+  return casadi_f79(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_alloc_mem(void) {
@@ -7239,21 +11058,21 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_work_by
   return 0;
 }
 
-/* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f55(arg, res, iw, w, mem);
+  return casadi_f80(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled_alloc_mem(void) {
@@ -7339,8 +11158,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_enabled
   return 0;
 }
 
-/* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
-static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_jac:(x[7],p[16])->(dg_dx[1x7,2nz]) */
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7356,7 +11175,7 @@ static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f56(arg, res, iw, w, mem);
+  return casadi_f81(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_alloc_mem(void) {
@@ -7442,8 +11261,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_jac_wor
   return 0;
 }
 
-/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg:(x[7],p[14])->(g) */
-static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg:(x[7],p[16])->(g) */
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7461,7 +11280,7 @@ static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f57(arg, res, iw, w, mem);
+  return casadi_f82(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_alloc_mem(void) {
@@ -7547,21 +11366,21 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_ne
   return 0;
 }
 
-/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f58(arg, res, iw, w, mem);
+  return casadi_f83(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_enabled_alloc_mem(void) {
@@ -7647,8 +11466,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_ne
   return 0;
 }
 
-/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
-static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7,2nz]) */
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7664,7 +11483,7 @@ static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f59(arg, res, iw, w, mem);
+  return casadi_f84(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac_alloc_mem(void) {
@@ -7750,8 +11569,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_ne
   return 0;
 }
 
-/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos:(x[7],p[14])->(g) */
-static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos:(x[7],p[16])->(g) */
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7769,7 +11588,7 @@ static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f60(arg, res, iw, w, mem);
+  return casadi_f85(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_alloc_mem(void) {
@@ -7855,21 +11674,21 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_po
   return 0;
 }
 
-/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled:(x[7],p[16])->(conditions) */
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a0, a1;
   a0=-5.0000000000000000e-01;
-  a1=arg[1]? arg[1][12] : 0;
+  a1=arg[1]? arg[1][14] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][0]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f61(arg, res, iw, w, mem);
+  return casadi_f86(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_enabled_alloc_mem(void) {
@@ -7955,8 +11774,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_po
   return 0;
 }
 
-/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,2nz]) */
-static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7,2nz]) */
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -7972,7 +11791,7 @@ static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f62(arg, res, iw, w, mem);
+  return casadi_f87(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac_alloc_mem(void) {
@@ -8058,8 +11877,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_hinge_touches_takeoff_wall_in_stance_slip_po
   return 0;
 }
 
-/* dsac_guard_impact:(x[7],p[14])->(g) */
-static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact:(x[7],p[16])->(g) */
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8072,7 +11891,7 @@ static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f63(arg, res, iw, w, mem);
+  return casadi_f88(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_alloc_mem(void) {
@@ -8158,91 +11977,6243 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_guard_impact_enabled:(x[7],p[14])->(conditions[2]) */
-static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_bounces_reverse_c_neg:(x[7],p[16])->(g) */
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f89(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_c_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_c_neg_enabled:(x[7],p[16])->(conditions[6]) */
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][3] : 0;
+  a01=arg[1]? arg[1][13] : 0;
+  a01=(a00-a01);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=arg[0]? arg[0][4] : 0;
+  a02=(-a01);
+  if (res[0]!=0) res[0][2]=a02;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02+a03);
+  a05=arg[1]? arg[1][5] : 0;
+  a06=arg[1]? arg[1][6] : 0;
+  a05=(a05+a06);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a05=(a05+a07);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a05=(a05+a08);
+  a08=arg[1]? arg[1][2] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a03);
+  a05=(a05+a09);
+  a09=-2.;
+  a09=(a09*a07);
+  a09=(a09*a08);
+  a09=(a09*a03);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a11=sin(a11);
+  a10=(a10*a11);
+  a11=cos(a10);
+  a09=(a09*a11);
+  a05=(a05+a09);
+  a05=(a04*a05);
+  a06=(a06*a02);
+  a02=arg[0]? arg[0][2] : 0;
+  a09=cos(a02);
+  a11=(a06*a09);
+  a07=(a07*a03);
+  a10=(a02+a10);
+  a12=cos(a10);
+  a12=(a07*a12);
+  a11=(a11-a12);
+  a08=(a08*a03);
+  a09=(a08*a09);
+  a11=(a11+a09);
+  a09=casadi_sq(a11);
+  a09=(a05-a09);
+  a02=sin(a02);
+  a06=(a06*a02);
+  a10=sin(a10);
+  a07=(a07*a10);
+  a06=(a06-a07);
+  a08=(a08*a02);
+  a06=(a06+a08);
+  a08=casadi_sq(a06);
+  a05=(a05-a08);
+  a08=(a04*a05);
+  a04=(a04*a11);
+  a04=(a11*a04);
+  a08=(a08-a04);
+  a09=(a09/a08);
+  a11=(a11*a06);
+  a11=(a11/a08);
+  a06=arg[1]? arg[1][11] : 0;
+  a04=(a11/a06);
+  a04=(a09-a04);
+  if (res[0]!=0) res[0][3]=a04;
+  a00=(a00*a04);
+  a05=(a05/a08);
+  a05=(a05/a06);
+  a05=(a05-a11);
+  a01=(a01*a05);
+  a00=(a00+a01);
+  if (res[0]!=0) res[0][4]=a00;
+  a11=(-a11);
+  a11=casadi_fabs(a11);
+  a11=(a11/a06);
+  a11=(a11-a09);
+  if (res[0]!=0) res[0][5]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f90(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_c_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f91(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled:(x[7],p[16])->(conditions[6]) */
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][3] : 0;
+  a01=arg[1]? arg[1][13] : 0;
+  a01=(a00-a01);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=arg[0]? arg[0][4] : 0;
+  a02=(-a01);
+  if (res[0]!=0) res[0][2]=a02;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02+a03);
+  a05=arg[1]? arg[1][5] : 0;
+  a06=arg[1]? arg[1][6] : 0;
+  a05=(a05+a06);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a05=(a05+a07);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a05=(a05+a08);
+  a08=arg[1]? arg[1][2] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a03);
+  a05=(a05+a09);
+  a09=-2.;
+  a09=(a09*a07);
+  a09=(a09*a08);
+  a09=(a09*a03);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a11=sin(a11);
+  a10=(a10*a11);
+  a11=cos(a10);
+  a09=(a09*a11);
+  a05=(a05+a09);
+  a05=(a04*a05);
+  a06=(a06*a02);
+  a02=arg[0]? arg[0][2] : 0;
+  a09=cos(a02);
+  a11=(a06*a09);
+  a07=(a07*a03);
+  a10=(a02+a10);
+  a12=cos(a10);
+  a12=(a07*a12);
+  a11=(a11-a12);
+  a08=(a08*a03);
+  a09=(a08*a09);
+  a11=(a11+a09);
+  a09=casadi_sq(a11);
+  a09=(a05-a09);
+  a02=sin(a02);
+  a06=(a06*a02);
+  a10=sin(a10);
+  a07=(a07*a10);
+  a06=(a06-a07);
+  a08=(a08*a02);
+  a06=(a06+a08);
+  a08=casadi_sq(a06);
+  a05=(a05-a08);
+  a08=(a04*a05);
+  a04=(a04*a11);
+  a04=(a11*a04);
+  a08=(a08-a04);
+  a09=(a09/a08);
+  a11=(a11*a06);
+  a11=(a11/a08);
+  a06=arg[1]? arg[1][11] : 0;
+  a04=(a11/a06);
+  a04=(a09-a04);
+  if (res[0]!=0) res[0][3]=a04;
+  a00=(a00*a04);
+  a05=(a05/a08);
+  a05=(a05/a06);
+  a05=(a05-a11);
+  a01=(a01*a05);
+  a00=(a00+a01);
+  if (res[0]!=0) res[0][4]=a00;
+  a11=(-a11);
+  a11=casadi_fabs(a11);
+  a11=(a11/a06);
+  a11=(a11-a09);
+  if (res[0]!=0) res[0][5]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f92(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f93(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_c_neg_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f94(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_c_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_c_pos:(x[7],p[16])->(g) */
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f95(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_c_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_c_pos_enabled:(x[7],p[16])->(conditions[6]) */
+static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][3] : 0;
+  a01=arg[1]? arg[1][13] : 0;
+  a01=(a00-a01);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][2]=a01;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02+a03);
+  a05=arg[1]? arg[1][5] : 0;
+  a06=arg[1]? arg[1][6] : 0;
+  a05=(a05+a06);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a05=(a05+a07);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a05=(a05+a08);
+  a08=arg[1]? arg[1][2] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a03);
+  a05=(a05+a09);
+  a09=-2.;
+  a09=(a09*a07);
+  a09=(a09*a08);
+  a09=(a09*a03);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a11=sin(a11);
+  a10=(a10*a11);
+  a11=cos(a10);
+  a09=(a09*a11);
+  a05=(a05+a09);
+  a05=(a04*a05);
+  a06=(a06*a02);
+  a02=arg[0]? arg[0][2] : 0;
+  a09=cos(a02);
+  a11=(a06*a09);
+  a07=(a07*a03);
+  a10=(a02+a10);
+  a12=cos(a10);
+  a12=(a07*a12);
+  a11=(a11-a12);
+  a08=(a08*a03);
+  a09=(a08*a09);
+  a11=(a11+a09);
+  a09=casadi_sq(a11);
+  a09=(a05-a09);
+  a02=sin(a02);
+  a06=(a06*a02);
+  a10=sin(a10);
+  a07=(a07*a10);
+  a06=(a06-a07);
+  a08=(a08*a02);
+  a06=(a06+a08);
+  a08=casadi_sq(a06);
+  a05=(a05-a08);
+  a08=(a04*a05);
+  a04=(a04*a11);
+  a04=(a11*a04);
+  a08=(a08-a04);
+  a09=(a09/a08);
+  a11=(a11*a06);
+  a11=(a11/a08);
+  a06=arg[1]? arg[1][11] : 0;
+  a04=(a11/a06);
+  a04=(a09+a04);
+  if (res[0]!=0) res[0][3]=a04;
+  a00=(a00*a04);
+  a05=(a05/a08);
+  a05=(a05/a06);
+  a05=(a11+a05);
+  a01=(a01*a05);
+  a00=(a00-a01);
+  if (res[0]!=0) res[0][4]=a00;
+  a11=(-a11);
+  a11=casadi_fabs(a11);
+  a11=(a11/a06);
+  a11=(a11-a09);
+  if (res[0]!=0) res[0][5]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f96(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_c_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f97(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled:(x[7],p[16])->(conditions[6]) */
+static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][3] : 0;
+  a01=arg[1]? arg[1][13] : 0;
+  a01=(a00-a01);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][2]=a01;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02+a03);
+  a05=arg[1]? arg[1][5] : 0;
+  a06=arg[1]? arg[1][6] : 0;
+  a05=(a05+a06);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a05=(a05+a07);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a05=(a05+a08);
+  a08=arg[1]? arg[1][2] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a03);
+  a05=(a05+a09);
+  a09=-2.;
+  a09=(a09*a07);
+  a09=(a09*a08);
+  a09=(a09*a03);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a11=sin(a11);
+  a10=(a10*a11);
+  a11=cos(a10);
+  a09=(a09*a11);
+  a05=(a05+a09);
+  a05=(a04*a05);
+  a06=(a06*a02);
+  a02=arg[0]? arg[0][2] : 0;
+  a09=cos(a02);
+  a11=(a06*a09);
+  a07=(a07*a03);
+  a10=(a02+a10);
+  a12=cos(a10);
+  a12=(a07*a12);
+  a11=(a11-a12);
+  a08=(a08*a03);
+  a09=(a08*a09);
+  a11=(a11+a09);
+  a09=casadi_sq(a11);
+  a09=(a05-a09);
+  a02=sin(a02);
+  a06=(a06*a02);
+  a10=sin(a10);
+  a07=(a07*a10);
+  a06=(a06-a07);
+  a08=(a08*a02);
+  a06=(a06+a08);
+  a08=casadi_sq(a06);
+  a05=(a05-a08);
+  a08=(a04*a05);
+  a04=(a04*a11);
+  a04=(a11*a04);
+  a08=(a08-a04);
+  a09=(a09/a08);
+  a11=(a11*a06);
+  a11=(a11/a08);
+  a06=arg[1]? arg[1][11] : 0;
+  a04=(a11/a06);
+  a04=(a09+a04);
+  if (res[0]!=0) res[0][3]=a04;
+  a00=(a00*a04);
+  a05=(a05/a08);
+  a05=(a05/a06);
+  a05=(a11+a05);
+  a01=(a01*a05);
+  a00=(a00-a01);
+  if (res[0]!=0) res[0][4]=a00;
+  a11=(-a11);
+  a11=casadi_fabs(a11);
+  a11=(a11/a06);
+  a11=(a11-a09);
+  if (res[0]!=0) res[0][5]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f98(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f99(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_c_pos_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f100(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_c_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_c_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_c_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_c_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_r_neg:(x[7],p[16])->(g) */
+static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f101(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_r_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_r_neg_enabled:(x[7],p[16])->(conditions[7]) */
+static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][13] : 0;
+  a02=(a01-a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=(-a02);
+  if (res[0]!=0) res[0][2]=a03;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=arg[1]? arg[1][1] : 0;
+  a05=(a03+a04);
+  a06=arg[1]? arg[1][5] : 0;
+  a07=arg[1]? arg[1][6] : 0;
+  a06=(a06+a07);
+  a07=arg[1]? arg[1][3] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a06=(a06+a08);
+  a08=arg[1]? arg[1][4] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a06=(a06+a09);
+  a09=arg[1]? arg[1][2] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a04);
+  a06=(a06+a10);
+  a10=-2.;
+  a10=(a10*a08);
+  a10=(a10*a09);
+  a10=(a10*a04);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a12=sin(a12);
+  a11=(a11*a12);
+  a12=cos(a11);
+  a10=(a10*a12);
+  a06=(a06+a10);
+  a06=(a05*a06);
+  a07=(a07*a03);
+  a03=arg[0]? arg[0][2] : 0;
+  a10=sin(a03);
+  a12=(a07*a10);
+  a08=(a08*a04);
+  a11=(a03+a11);
+  a13=sin(a11);
+  a13=(a08*a13);
+  a12=(a12-a13);
+  a09=(a09*a04);
+  a10=(a09*a10);
+  a12=(a12+a10);
+  a10=casadi_sq(a12);
+  a10=(a06-a10);
+  a04=(a05*a10);
+  a03=cos(a03);
+  a07=(a07*a03);
+  a11=cos(a11);
+  a08=(a08*a11);
+  a07=(a07-a08);
+  a09=(a09*a03);
+  a07=(a07+a09);
+  a05=(a05*a07);
+  a05=(a07*a05);
+  a04=(a04-a05);
+  a10=(a10/a04);
+  a05=arg[1]? arg[1][11] : 0;
+  a10=(a10/a05);
+  a12=(a07*a12);
+  a12=(a12/a04);
+  a10=(a10-a12);
+  if (res[0]!=0) res[0][3]=a10;
+  a07=casadi_sq(a07);
+  a06=(a06-a07);
+  a06=(a06/a04);
+  a04=(a12/a05);
+  a04=(a06-a04);
+  a07=(a01*a04);
+  a02=(a02*a10);
+  a07=(a07+a02);
+  a07=(-a07);
+  if (res[0]!=0) res[0][4]=a07;
+  a07=1.;
+  a07=(a07+a00);
+  a01=(a01*a07);
+  a01=(a01*a04);
+  a02=(a02+a01);
+  if (res[0]!=0) res[0][5]=a02;
+  a12=(-a12);
+  a12=casadi_fabs(a12);
+  a12=(a12/a05);
+  a12=(a12-a06);
+  if (res[0]!=0) res[0][6]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f102(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_r_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f103(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled:(x[7],p[16])->(conditions[7]) */
+static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][13] : 0;
+  a02=(a01-a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=(-a02);
+  if (res[0]!=0) res[0][2]=a03;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=arg[1]? arg[1][1] : 0;
+  a05=(a03+a04);
+  a06=arg[1]? arg[1][5] : 0;
+  a07=arg[1]? arg[1][6] : 0;
+  a06=(a06+a07);
+  a07=arg[1]? arg[1][3] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a06=(a06+a08);
+  a08=arg[1]? arg[1][4] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a06=(a06+a09);
+  a09=arg[1]? arg[1][2] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a04);
+  a06=(a06+a10);
+  a10=-2.;
+  a10=(a10*a08);
+  a10=(a10*a09);
+  a10=(a10*a04);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a12=sin(a12);
+  a11=(a11*a12);
+  a12=cos(a11);
+  a10=(a10*a12);
+  a06=(a06+a10);
+  a06=(a05*a06);
+  a07=(a07*a03);
+  a03=arg[0]? arg[0][2] : 0;
+  a10=sin(a03);
+  a12=(a07*a10);
+  a08=(a08*a04);
+  a11=(a03+a11);
+  a13=sin(a11);
+  a13=(a08*a13);
+  a12=(a12-a13);
+  a09=(a09*a04);
+  a10=(a09*a10);
+  a12=(a12+a10);
+  a10=casadi_sq(a12);
+  a10=(a06-a10);
+  a04=(a05*a10);
+  a03=cos(a03);
+  a07=(a07*a03);
+  a11=cos(a11);
+  a08=(a08*a11);
+  a07=(a07-a08);
+  a09=(a09*a03);
+  a07=(a07+a09);
+  a05=(a05*a07);
+  a05=(a07*a05);
+  a04=(a04-a05);
+  a10=(a10/a04);
+  a05=arg[1]? arg[1][11] : 0;
+  a10=(a10/a05);
+  a12=(a07*a12);
+  a12=(a12/a04);
+  a10=(a10-a12);
+  if (res[0]!=0) res[0][3]=a10;
+  a07=casadi_sq(a07);
+  a06=(a06-a07);
+  a06=(a06/a04);
+  a04=(a12/a05);
+  a04=(a06-a04);
+  a07=(a01*a04);
+  a02=(a02*a10);
+  a07=(a07+a02);
+  a07=(-a07);
+  if (res[0]!=0) res[0][4]=a07;
+  a07=1.;
+  a07=(a07+a00);
+  a01=(a01*a07);
+  a01=(a01*a04);
+  a02=(a02+a01);
+  if (res[0]!=0) res[0][5]=a02;
+  a12=(-a12);
+  a12=casadi_fabs(a12);
+  a12=(a12/a05);
+  a12=(a12-a06);
+  if (res[0]!=0) res[0][6]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f104(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f105(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_r_neg_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f106(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_r_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_r_pos:(x[7],p[16])->(g) */
+static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f107(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_r_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_r_pos_enabled:(x[7],p[16])->(conditions[7]) */
+static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][13] : 0;
+  a02=(a01-a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][2]=a02;
+  a03=arg[1]? arg[1][3] : 0;
+  a04=arg[1]? arg[1][0] : 0;
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][2] : 0;
+  a07=cos(a06);
+  a08=(a05*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=arg[1]? arg[1][1] : 0;
+  a11=(a09*a10);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a13=sin(a13);
+  a12=(a12*a13);
+  a13=(a06+a12);
+  a14=cos(a13);
+  a14=(a11*a14);
+  a08=(a08-a14);
+  a14=arg[1]? arg[1][2] : 0;
+  a15=(a14*a10);
+  a07=(a15*a07);
+  a08=(a08+a07);
+  a06=sin(a06);
+  a05=(a05*a06);
+  a13=sin(a13);
+  a11=(a11*a13);
+  a05=(a05-a11);
+  a15=(a15*a06);
+  a05=(a05+a15);
+  a15=(a08*a05);
+  a06=(a04+a10);
+  a11=arg[1]? arg[1][5] : 0;
+  a13=arg[1]? arg[1][6] : 0;
+  a11=(a11+a13);
+  a03=casadi_sq(a03);
+  a03=(a03*a04);
+  a11=(a11+a03);
+  a03=casadi_sq(a09);
+  a03=(a03*a10);
+  a11=(a11+a03);
+  a03=casadi_sq(a14);
+  a03=(a03*a10);
+  a11=(a11+a03);
+  a03=-2.;
+  a03=(a03*a09);
+  a03=(a03*a14);
+  a03=(a03*a10);
+  a12=cos(a12);
+  a03=(a03*a12);
+  a11=(a11+a03);
+  a11=(a06*a11);
+  a05=casadi_sq(a05);
+  a05=(a11-a05);
+  a03=(a06*a05);
+  a06=(a06*a08);
+  a06=(a08*a06);
+  a03=(a03-a06);
+  a15=(a15/a03);
+  a05=(a05/a03);
+  a06=arg[1]? arg[1][11] : 0;
+  a05=(a05/a06);
+  a05=(a15+a05);
+  if (res[0]!=0) res[0][3]=a05;
+  a02=(a02*a05);
+  a08=casadi_sq(a08);
+  a11=(a11-a08);
+  a11=(a11/a03);
+  a03=(a15/a06);
+  a03=(a11+a03);
+  a08=(a01*a03);
+  a08=(a02-a08);
+  if (res[0]!=0) res[0][4]=a08;
+  a08=1.;
+  a08=(a08+a00);
+  a01=(a01*a08);
+  a01=(a01*a03);
+  a01=(a01-a02);
+  if (res[0]!=0) res[0][5]=a01;
+  a15=(-a15);
+  a15=casadi_fabs(a15);
+  a15=(a15/a06);
+  a15=(a15-a11);
+  if (res[0]!=0) res[0][6]=a15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f108(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_r_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f109(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled:(x[7],p[16])->(conditions[7]) */
+static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][13] : 0;
+  a02=(a01-a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][2]=a02;
+  a03=arg[1]? arg[1][3] : 0;
+  a04=arg[1]? arg[1][0] : 0;
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][2] : 0;
+  a07=cos(a06);
+  a08=(a05*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=arg[1]? arg[1][1] : 0;
+  a11=(a09*a10);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a13=sin(a13);
+  a12=(a12*a13);
+  a13=(a06+a12);
+  a14=cos(a13);
+  a14=(a11*a14);
+  a08=(a08-a14);
+  a14=arg[1]? arg[1][2] : 0;
+  a15=(a14*a10);
+  a07=(a15*a07);
+  a08=(a08+a07);
+  a06=sin(a06);
+  a05=(a05*a06);
+  a13=sin(a13);
+  a11=(a11*a13);
+  a05=(a05-a11);
+  a15=(a15*a06);
+  a05=(a05+a15);
+  a15=(a08*a05);
+  a06=(a04+a10);
+  a11=arg[1]? arg[1][5] : 0;
+  a13=arg[1]? arg[1][6] : 0;
+  a11=(a11+a13);
+  a03=casadi_sq(a03);
+  a03=(a03*a04);
+  a11=(a11+a03);
+  a03=casadi_sq(a09);
+  a03=(a03*a10);
+  a11=(a11+a03);
+  a03=casadi_sq(a14);
+  a03=(a03*a10);
+  a11=(a11+a03);
+  a03=-2.;
+  a03=(a03*a09);
+  a03=(a03*a14);
+  a03=(a03*a10);
+  a12=cos(a12);
+  a03=(a03*a12);
+  a11=(a11+a03);
+  a11=(a06*a11);
+  a05=casadi_sq(a05);
+  a05=(a11-a05);
+  a03=(a06*a05);
+  a06=(a06*a08);
+  a06=(a08*a06);
+  a03=(a03-a06);
+  a15=(a15/a03);
+  a05=(a05/a03);
+  a06=arg[1]? arg[1][11] : 0;
+  a05=(a05/a06);
+  a05=(a15+a05);
+  if (res[0]!=0) res[0][3]=a05;
+  a02=(a02*a05);
+  a08=casadi_sq(a08);
+  a11=(a11-a08);
+  a11=(a11/a03);
+  a03=(a15/a06);
+  a03=(a11+a03);
+  a08=(a01*a03);
+  a08=(a02-a08);
+  if (res[0]!=0) res[0][4]=a08;
+  a08=1.;
+  a08=(a08+a00);
+  a01=(a01*a08);
+  a01=(a01*a03);
+  a01=(a01-a02);
+  if (res[0]!=0) res[0][5]=a01;
+  a15=(-a15);
+  a15=casadi_fabs(a15);
+  a15=(a15/a06);
+  a15=(a15-a11);
+  if (res[0]!=0) res[0][6]=a15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f110(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f111(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_reverse_r_pos_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f112(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_reverse_r_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_reverse_r_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_reverse_r_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_reverse_r_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_slide_neg:(x[7],p[16])->(g) */
+static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f113(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_slide_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_slide_neg_enabled:(x[7],p[16])->(conditions[6]) */
+static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][13] : 0;
+  a02=(a01-a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=(-a02);
+  if (res[0]!=0) res[0][2]=a03;
+  a03=arg[1]? arg[1][11] : 0;
+  a04=(1./a03);
+  if (res[0]!=0) res[0][3]=a04;
+  a04=arg[1]? arg[1][0] : 0;
+  a05=arg[1]? arg[1][1] : 0;
+  a06=(a04+a05);
+  a07=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a07=(a07+a08);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a07=(a07+a09);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a07=(a07+a10);
+  a10=arg[1]? arg[1][2] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a05);
+  a07=(a07+a11);
+  a11=-2.;
+  a11=(a11*a09);
+  a11=(a11*a10);
+  a11=(a11*a05);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a13=sin(a13);
+  a12=(a12*a13);
+  a13=cos(a12);
+  a11=(a11*a13);
+  a07=(a07+a11);
+  a07=(a06*a07);
+  a08=(a08*a04);
+  a04=arg[0]? arg[0][2] : 0;
+  a11=sin(a04);
+  a13=(a08*a11);
+  a09=(a09*a05);
+  a12=(a04+a12);
+  a14=sin(a12);
+  a14=(a09*a14);
+  a13=(a13-a14);
+  a10=(a10*a05);
+  a11=(a10*a11);
+  a13=(a13+a11);
+  a11=casadi_sq(a13);
+  a11=(a07-a11);
+  a05=(a06*a11);
+  a04=cos(a04);
+  a08=(a08*a04);
+  a12=cos(a12);
+  a09=(a09*a12);
+  a08=(a08-a09);
+  a10=(a10*a04);
+  a08=(a08+a10);
+  a06=(a06*a08);
+  a06=(a08*a06);
+  a05=(a05-a06);
+  a11=(a11/a05);
+  a11=(a11/a03);
+  a13=(a08*a13);
+  a13=(a13/a05);
+  a11=(a11-a13);
+  if (res[0]!=0) res[0][4]=a11;
+  a02=(a02*a11);
+  a11=1.;
+  a11=(a11+a00);
+  a01=(a01*a11);
+  a08=casadi_sq(a08);
+  a07=(a07-a08);
+  a07=(a07/a05);
+  a13=(a13/a03);
+  a07=(a07-a13);
+  a01=(a01*a07);
+  a02=(a02+a01);
+  a02=(-a02);
+  if (res[0]!=0) res[0][5]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f114(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_slide_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_slide_neg_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f115(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_neg_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_neg_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_slide_neg_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_neg_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_neg_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled:(x[7],p[16])->(conditions[6]) */
+static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][13] : 0;
+  a02=(a01-a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=(-a02);
+  if (res[0]!=0) res[0][2]=a03;
+  a03=arg[1]? arg[1][11] : 0;
+  a04=(1./a03);
+  if (res[0]!=0) res[0][3]=a04;
+  a04=arg[1]? arg[1][0] : 0;
+  a05=arg[1]? arg[1][1] : 0;
+  a06=(a04+a05);
+  a07=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a07=(a07+a08);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a07=(a07+a09);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a07=(a07+a10);
+  a10=arg[1]? arg[1][2] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a05);
+  a07=(a07+a11);
+  a11=-2.;
+  a11=(a11*a09);
+  a11=(a11*a10);
+  a11=(a11*a05);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a13=sin(a13);
+  a12=(a12*a13);
+  a13=cos(a12);
+  a11=(a11*a13);
+  a07=(a07+a11);
+  a07=(a06*a07);
+  a08=(a08*a04);
+  a04=arg[0]? arg[0][2] : 0;
+  a11=sin(a04);
+  a13=(a08*a11);
+  a09=(a09*a05);
+  a12=(a04+a12);
+  a14=sin(a12);
+  a14=(a09*a14);
+  a13=(a13-a14);
+  a10=(a10*a05);
+  a11=(a10*a11);
+  a13=(a13+a11);
+  a11=casadi_sq(a13);
+  a11=(a07-a11);
+  a05=(a06*a11);
+  a04=cos(a04);
+  a08=(a08*a04);
+  a12=cos(a12);
+  a09=(a09*a12);
+  a08=(a08-a09);
+  a10=(a10*a04);
+  a08=(a08+a10);
+  a06=(a06*a08);
+  a06=(a08*a06);
+  a05=(a05-a06);
+  a11=(a11/a05);
+  a11=(a11/a03);
+  a13=(a08*a13);
+  a13=(a13/a05);
+  a11=(a11-a13);
+  if (res[0]!=0) res[0][4]=a11;
+  a02=(a02*a11);
+  a11=1.;
+  a11=(a11+a00);
+  a01=(a01*a11);
+  a08=casadi_sq(a08);
+  a07=(a07-a08);
+  a07=(a07/a05);
+  a13=(a13/a03);
+  a07=(a07-a13);
+  a01=(a01*a07);
+  a02=(a02+a01);
+  a02=(-a02);
+  if (res[0]!=0) res[0][5]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f116(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_slide_neg_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f117(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_slide_neg_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f118(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_slide_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_slide_pos:(x[7],p[16])->(g) */
+static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f119(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_slide_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_slide_pos_enabled:(x[7],p[16])->(conditions[6]) */
+static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
-  a00=arg[1]? arg[1][0] : 0;
-  a01=arg[1]? arg[1][1] : 0;
-  a02=(a00+a01);
-  a03=arg[0]? arg[0][3] : 0;
-  a04=(a02*a03);
-  a05=arg[1]? arg[1][3] : 0;
-  a06=(a05*a00);
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][13] : 0;
+  a02=(a01-a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][2]=a02;
+  a03=arg[1]? arg[1][11] : 0;
+  a04=(1./a03);
+  if (res[0]!=0) res[0][3]=a04;
+  a04=arg[1]? arg[1][3] : 0;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04*a05);
   a07=arg[0]? arg[0][2] : 0;
   a08=cos(a07);
   a09=(a06*a08);
   a10=arg[1]? arg[1][4] : 0;
-  a11=(a10*a01);
-  a12=arg[1]? arg[1][10] : 0;
-  a13=arg[0]? arg[0][6] : 0;
-  a13=sin(a13);
-  a12=(a12*a13);
-  a13=(a07+a12);
-  a14=cos(a13);
-  a14=(a11*a14);
-  a09=(a09-a14);
-  a14=arg[1]? arg[1][2] : 0;
-  a15=(a14*a01);
-  a08=(a15*a08);
+  a11=arg[1]? arg[1][1] : 0;
+  a12=(a10*a11);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a14=sin(a14);
+  a13=(a13*a14);
+  a14=(a07+a13);
+  a15=cos(a14);
+  a15=(a12*a15);
+  a09=(a09-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a11);
+  a08=(a16*a08);
   a09=(a09+a08);
-  a08=arg[0]? arg[0][5] : 0;
-  a16=(a09*a08);
-  a04=(a04+a16);
-  a03=(a09*a03);
   a07=sin(a07);
   a06=(a06*a07);
-  a13=sin(a13);
-  a11=(a11*a13);
-  a06=(a06-a11);
-  a15=(a15*a07);
-  a06=(a06+a15);
-  a15=arg[0]? arg[0][4] : 0;
-  a07=(a06*a15);
-  a03=(a03+a07);
-  a07=arg[1]? arg[1][5] : 0;
-  a11=arg[1]? arg[1][6] : 0;
-  a07=(a07+a11);
-  a05=casadi_sq(a05);
-  a05=(a05*a00);
-  a07=(a07+a05);
-  a05=casadi_sq(a10);
+  a14=sin(a14);
+  a12=(a12*a14);
+  a06=(a06-a12);
+  a16=(a16*a07);
+  a06=(a06+a16);
+  a16=(a09*a06);
+  a07=(a05+a11);
+  a12=arg[1]? arg[1][5] : 0;
+  a14=arg[1]? arg[1][6] : 0;
+  a12=(a12+a14);
+  a04=casadi_sq(a04);
+  a04=(a04*a05);
+  a12=(a12+a04);
+  a04=casadi_sq(a10);
+  a04=(a04*a11);
+  a12=(a12+a04);
+  a04=casadi_sq(a15);
+  a04=(a04*a11);
+  a12=(a12+a04);
+  a04=-2.;
+  a04=(a04*a10);
+  a04=(a04*a15);
+  a04=(a04*a11);
+  a13=cos(a13);
+  a04=(a04*a13);
+  a12=(a12+a04);
+  a12=(a07*a12);
+  a06=casadi_sq(a06);
+  a06=(a12-a06);
+  a04=(a07*a06);
+  a07=(a07*a09);
+  a07=(a09*a07);
+  a04=(a04-a07);
+  a16=(a16/a04);
+  a06=(a06/a04);
+  a06=(a06/a03);
+  a06=(a16+a06);
+  if (res[0]!=0) res[0][4]=a06;
+  a02=(a02*a06);
+  a06=1.;
+  a06=(a06+a00);
+  a01=(a01*a06);
+  a09=casadi_sq(a09);
+  a12=(a12-a09);
+  a12=(a12/a04);
+  a16=(a16/a03);
+  a12=(a12+a16);
+  a01=(a01*a12);
+  a02=(a02-a01);
+  if (res[0]!=0) res[0][5]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f120(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_slide_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_slide_pos_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f121(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_pos_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_pos_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_slide_pos_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_pos_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_pos_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled:(x[7],p[16])->(conditions[6]) */
+static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][13] : 0;
+  a02=(a01-a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][2]=a02;
+  a03=arg[1]? arg[1][11] : 0;
+  a04=(1./a03);
+  if (res[0]!=0) res[0][3]=a04;
+  a04=arg[1]? arg[1][3] : 0;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04*a05);
+  a07=arg[0]? arg[0][2] : 0;
+  a08=cos(a07);
+  a09=(a06*a08);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=arg[1]? arg[1][1] : 0;
+  a12=(a10*a11);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a14=sin(a14);
+  a13=(a13*a14);
+  a14=(a07+a13);
+  a15=cos(a14);
+  a15=(a12*a15);
+  a09=(a09-a15);
+  a15=arg[1]? arg[1][2] : 0;
+  a16=(a15*a11);
+  a08=(a16*a08);
+  a09=(a09+a08);
+  a07=sin(a07);
+  a06=(a06*a07);
+  a14=sin(a14);
+  a12=(a12*a14);
+  a06=(a06-a12);
+  a16=(a16*a07);
+  a06=(a06+a16);
+  a16=(a09*a06);
+  a07=(a05+a11);
+  a12=arg[1]? arg[1][5] : 0;
+  a14=arg[1]? arg[1][6] : 0;
+  a12=(a12+a14);
+  a04=casadi_sq(a04);
+  a04=(a04*a05);
+  a12=(a12+a04);
+  a04=casadi_sq(a10);
+  a04=(a04*a11);
+  a12=(a12+a04);
+  a04=casadi_sq(a15);
+  a04=(a04*a11);
+  a12=(a12+a04);
+  a04=-2.;
+  a04=(a04*a10);
+  a04=(a04*a15);
+  a04=(a04*a11);
+  a13=cos(a13);
+  a04=(a04*a13);
+  a12=(a12+a04);
+  a12=(a07*a12);
+  a06=casadi_sq(a06);
+  a06=(a12-a06);
+  a04=(a07*a06);
+  a07=(a07*a09);
+  a07=(a09*a07);
+  a04=(a04-a07);
+  a16=(a16/a04);
+  a06=(a06/a04);
+  a06=(a06/a03);
+  a06=(a16+a06);
+  if (res[0]!=0) res[0][4]=a06;
+  a02=(a02*a06);
+  a06=1.;
+  a06=(a06+a00);
+  a01=(a01*a06);
+  a09=casadi_sq(a09);
+  a12=(a12-a09);
+  a12=(a12/a04);
+  a16=(a16/a03);
+  a12=(a12+a16);
+  a01=(a01*a12);
+  a02=(a02-a01);
+  if (res[0]!=0) res[0][5]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f122(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_slide_pos_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f123(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_slide_pos_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f124(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_slide_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_slide_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_slide_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_slide_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_slide_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_stick_c:(x[7],p[16])->(g) */
+static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f125(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_c_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_c_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_stick_c_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_c_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_c_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_c_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_c_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_stick_c_enabled:(x[7],p[16])->(conditions[5]) */
+static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][3] : 0;
+  a01=arg[1]? arg[1][13] : 0;
+  a01=(a00-a01);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a10=sin(a10);
+  a09=(a09*a10);
+  a10=cos(a09);
+  a08=(a08*a10);
+  a04=(a04+a08);
+  a04=(a03*a04);
   a05=(a05*a01);
-  a07=(a07+a05);
-  a05=casadi_sq(a14);
+  a01=arg[0]? arg[0][2] : 0;
+  a08=cos(a01);
+  a10=(a05*a08);
+  a06=(a06*a02);
+  a09=(a01+a09);
+  a11=cos(a09);
+  a11=(a06*a11);
+  a10=(a10-a11);
+  a07=(a07*a02);
+  a08=(a07*a08);
+  a10=(a10+a08);
+  a08=casadi_sq(a10);
+  a08=(a04-a08);
+  a01=sin(a01);
   a05=(a05*a01);
-  a07=(a07+a05);
-  a05=-2.;
-  a05=(a05*a10);
-  a05=(a05*a14);
+  a09=sin(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a07=casadi_sq(a05);
+  a04=(a04-a07);
+  a07=(a03*a04);
+  a03=(a03*a10);
+  a03=(a10*a03);
+  a07=(a07-a03);
+  a08=(a08/a07);
+  a10=(a10*a05);
+  a10=(a10/a07);
+  a05=arg[1]? arg[1][11] : 0;
+  a03=(a10/a05);
+  a01=arg[0]? arg[0][4] : 0;
+  a06=casadi_sign(a01);
+  a03=(a03*a06);
+  a03=(a08+a03);
+  if (res[0]!=0) res[0][2]=a03;
+  a00=(a00*a03);
+  a04=(a04/a07);
+  a04=(a04/a05);
+  a07=(a10*a06);
+  a04=(a04+a07);
+  a01=(a01*a04);
+  a01=(a01*a06);
+  a00=(a00-a01);
+  if (res[0]!=0) res[0][3]=a00;
+  a10=(-a10);
+  a10=casadi_fabs(a10);
+  a10=(a10/a05);
+  a08=(a08-a10);
+  if (res[0]!=0) res[0][4]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f126(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_c_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_c_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_stick_c_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_c_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_c_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_c_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_c_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_stick_c_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f127(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_c_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_c_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_stick_c_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_c_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_c_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_c_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_c_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_stick_c_flight_bounced_enabled:(x[7],p[16])->(conditions[5]) */
+static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][3] : 0;
+  a01=arg[1]? arg[1][13] : 0;
+  a01=(a00-a01);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a10=sin(a10);
+  a09=(a09*a10);
+  a10=cos(a09);
+  a08=(a08*a10);
+  a04=(a04+a08);
+  a04=(a03*a04);
   a05=(a05*a01);
-  a12=cos(a12);
-  a05=(a05*a12);
-  a07=(a07+a05);
-  a05=(a07*a08);
-  a03=(a03+a05);
-  a03=(a03/a07);
+  a01=arg[0]? arg[0][2] : 0;
+  a08=cos(a01);
+  a10=(a05*a08);
+  a06=(a06*a02);
+  a09=(a01+a09);
+  a11=cos(a09);
+  a11=(a06*a11);
+  a10=(a10-a11);
+  a07=(a07*a02);
+  a08=(a07*a08);
+  a10=(a10+a08);
+  a08=casadi_sq(a10);
+  a08=(a04-a08);
+  a01=sin(a01);
+  a05=(a05*a01);
+  a09=sin(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a07=casadi_sq(a05);
+  a04=(a04-a07);
+  a07=(a03*a04);
+  a03=(a03*a10);
+  a03=(a10*a03);
+  a07=(a07-a03);
+  a08=(a08/a07);
+  a10=(a10*a05);
+  a10=(a10/a07);
+  a05=arg[1]? arg[1][11] : 0;
+  a03=(a10/a05);
+  a01=arg[0]? arg[0][4] : 0;
+  a06=casadi_sign(a01);
+  a03=(a03*a06);
+  a03=(a08+a03);
+  if (res[0]!=0) res[0][2]=a03;
+  a00=(a00*a03);
+  a04=(a04/a07);
+  a04=(a04/a05);
+  a07=(a10*a06);
+  a04=(a04+a07);
+  a01=(a01*a04);
+  a01=(a01*a06);
+  a00=(a00-a01);
+  if (res[0]!=0) res[0][3]=a00;
+  a10=(-a10);
+  a10=casadi_fabs(a10);
+  a10=(a10/a05);
+  a08=(a08-a10);
+  if (res[0]!=0) res[0][4]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f128(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_stick_c_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f129(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_stick_c_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_c_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_c_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_c_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_c_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_stick_c_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f130(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_c_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_c_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_c_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_stick_c_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_c_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_c_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_c_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_c_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_stick_r:(x[7],p[16])->(g) */
+static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f131(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_r_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_r_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_stick_r_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_r_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_r_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_r_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_r_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_stick_r_enabled:(x[7],p[16])->(conditions[6]) */
+static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][13] : 0;
+  a02=(a01-a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02+a03);
+  a05=arg[1]? arg[1][5] : 0;
+  a06=arg[1]? arg[1][6] : 0;
+  a05=(a05+a06);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a05=(a05+a07);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a05=(a05+a08);
+  a08=arg[1]? arg[1][2] : 0;
+  a09=casadi_sq(a08);
   a09=(a09*a03);
-  a04=(a04-a09);
-  a02=(a02*a15);
-  a08=(a06*a08);
-  a02=(a02+a08);
-  a06=(a06*a03);
-  a02=(a02-a06);
-  a06=arg[1]? arg[1][11] : 0;
-  a02=(a02/a06);
-  a06=(a04-a02);
-  if (res[0]!=0) res[0][0]=a06;
-  a04=(a04+a02);
-  if (res[0]!=0) res[0][1]=a04;
+  a05=(a05+a09);
+  a09=-2.;
+  a09=(a09*a07);
+  a09=(a09*a08);
+  a09=(a09*a03);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a11=sin(a11);
+  a10=(a10*a11);
+  a11=cos(a10);
+  a09=(a09*a11);
+  a05=(a05+a09);
+  a05=(a04*a05);
+  a06=(a06*a02);
+  a02=arg[0]? arg[0][2] : 0;
+  a09=sin(a02);
+  a11=(a06*a09);
+  a07=(a07*a03);
+  a10=(a02+a10);
+  a12=sin(a10);
+  a12=(a07*a12);
+  a11=(a11-a12);
+  a08=(a08*a03);
+  a09=(a08*a09);
+  a11=(a11+a09);
+  a09=casadi_sq(a11);
+  a09=(a05-a09);
+  a03=(a04*a09);
+  a02=cos(a02);
+  a06=(a06*a02);
+  a10=cos(a10);
+  a07=(a07*a10);
+  a06=(a06-a07);
+  a08=(a08*a02);
+  a06=(a06+a08);
+  a04=(a04*a06);
+  a04=(a06*a04);
+  a03=(a03-a04);
+  a09=(a09/a03);
+  a04=arg[1]? arg[1][11] : 0;
+  a09=(a09/a04);
+  a11=(a06*a11);
+  a11=(a11/a03);
+  a08=arg[0]? arg[0][4] : 0;
+  a02=casadi_sign(a08);
+  a07=(a11*a02);
+  a09=(a09+a07);
+  if (res[0]!=0) res[0][2]=a09;
+  a08=(a08*a09);
+  a08=(a08*a02);
+  a06=casadi_sq(a06);
+  a05=(a05-a06);
+  a05=(a05/a03);
+  a03=(a11/a04);
+  a03=(a03*a02);
+  a03=(a05+a03);
+  a02=(a01*a03);
+  a02=(a08-a02);
+  if (res[0]!=0) res[0][3]=a02;
+  a02=1.;
+  a02=(a02+a00);
+  a01=(a01*a02);
+  a01=(a01*a03);
+  a01=(a01-a08);
+  if (res[0]!=0) res[0][4]=a01;
+  a11=(-a11);
+  a11=casadi_fabs(a11);
+  a11=(a11/a04);
+  a05=(a05-a11);
+  if (res[0]!=0) res[0][5]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f132(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_r_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_r_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_stick_r_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_r_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_r_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_r_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_r_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_stick_r_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f133(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_r_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_r_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_stick_r_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_r_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_r_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_r_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_r_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_stick_r_flight_bounced_enabled:(x[7],p[16])->(conditions[6]) */
+static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=arg[1]? arg[1][12] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][13] : 0;
+  a02=(a01-a02);
+  if (res[0]!=0) res[0][1]=a02;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a02+a03);
+  a05=arg[1]? arg[1][5] : 0;
+  a06=arg[1]? arg[1][6] : 0;
+  a05=(a05+a06);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a05=(a05+a07);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a05=(a05+a08);
+  a08=arg[1]? arg[1][2] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a03);
+  a05=(a05+a09);
+  a09=-2.;
+  a09=(a09*a07);
+  a09=(a09*a08);
+  a09=(a09*a03);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a11=sin(a11);
+  a10=(a10*a11);
+  a11=cos(a10);
+  a09=(a09*a11);
+  a05=(a05+a09);
+  a05=(a04*a05);
+  a06=(a06*a02);
+  a02=arg[0]? arg[0][2] : 0;
+  a09=sin(a02);
+  a11=(a06*a09);
+  a07=(a07*a03);
+  a10=(a02+a10);
+  a12=sin(a10);
+  a12=(a07*a12);
+  a11=(a11-a12);
+  a08=(a08*a03);
+  a09=(a08*a09);
+  a11=(a11+a09);
+  a09=casadi_sq(a11);
+  a09=(a05-a09);
+  a03=(a04*a09);
+  a02=cos(a02);
+  a06=(a06*a02);
+  a10=cos(a10);
+  a07=(a07*a10);
+  a06=(a06-a07);
+  a08=(a08*a02);
+  a06=(a06+a08);
+  a04=(a04*a06);
+  a04=(a06*a04);
+  a03=(a03-a04);
+  a09=(a09/a03);
+  a04=arg[1]? arg[1][11] : 0;
+  a09=(a09/a04);
+  a11=(a06*a11);
+  a11=(a11/a03);
+  a08=arg[0]? arg[0][4] : 0;
+  a02=casadi_sign(a08);
+  a07=(a11*a02);
+  a09=(a09+a07);
+  if (res[0]!=0) res[0][2]=a09;
+  a08=(a08*a09);
+  a08=(a08*a02);
+  a06=casadi_sq(a06);
+  a05=(a05-a06);
+  a05=(a05/a03);
+  a03=(a11/a04);
+  a03=(a03*a02);
+  a03=(a05+a03);
+  a02=(a01*a03);
+  a02=(a08-a02);
+  if (res[0]!=0) res[0][3]=a02;
+  a02=1.;
+  a02=(a02+a00);
+  a01=(a01*a02);
+  a01=(a01*a03);
+  a01=(a01-a08);
+  if (res[0]!=0) res[0][4]=a01;
+  a11=(-a11);
+  a11=casadi_fabs(a11);
+  a11=(a11/a04);
+  a05=(a05-a11);
+  if (res[0]!=0) res[0][5]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f134(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_stick_r_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f135(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_stick_r_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_r_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_r_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_r_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_r_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_bounces_stick_r_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f136(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_bounces_stick_r_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_r_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_bounces_stick_r_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_bounces_stick_r_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_r_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_bounces_stick_r_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_r_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_bounces_stick_r_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_enabled:(x[7],p[16])->(conditions[4]) */
+static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][12] : 0;
+  a01=casadi_sign(a01);
+  a00=(a00-a01);
+  a01=arg[1]? arg[1][13] : 0;
+  a02=arg[0]? arg[0][3] : 0;
+  a01=(a01-a02);
+  a00=casadi_fmax(a00,a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a03=(a00+a01);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a00);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a01);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a01);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a01);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a10=sin(a10);
+  a09=(a09*a10);
+  a10=cos(a09);
+  a08=(a08*a10);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a00);
+  a00=arg[0]? arg[0][2] : 0;
+  a08=cos(a00);
+  a10=(a05*a08);
+  a06=(a06*a01);
+  a09=(a00+a09);
+  a11=cos(a09);
+  a11=(a06*a11);
+  a10=(a10-a11);
+  a07=(a07*a01);
+  a08=(a07*a08);
+  a10=(a10+a08);
+  a08=casadi_sq(a10);
+  a08=(a04-a08);
+  a00=sin(a00);
+  a05=(a05*a00);
+  a09=sin(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=casadi_sq(a05);
+  a04=(a04-a07);
+  a07=(a03*a04);
+  a03=(a03*a10);
+  a03=(a10*a03);
+  a07=(a07-a03);
+  a08=(a08/a07);
+  a10=(a10*a05);
+  a10=(a10/a07);
+  a05=arg[1]? arg[1][11] : 0;
+  a03=(a10/a05);
+  a00=arg[0]? arg[0][4] : 0;
+  a06=casadi_sign(a00);
+  a03=(a03*a06);
+  a03=(a08+a03);
+  if (res[0]!=0) res[0][1]=a03;
+  a02=(a02*a03);
+  a04=(a04/a07);
+  a04=(a04/a05);
+  a07=(a10*a06);
+  a04=(a04+a07);
+  a00=(a00*a04);
+  a00=(a00*a06);
+  a02=(a02-a00);
+  if (res[0]!=0) res[0][2]=a02;
+  a10=(-a10);
+  a10=casadi_fabs(a10);
+  a10=(a10/a05);
+  a08=(a08-a10);
+  if (res[0]!=0) res[0][3]=a08;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f64(arg, res, iw, w, mem);
+  return casadi_f137(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled_alloc_mem(void) {
@@ -8307,7 +18278,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_enabled_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -8328,8 +18299,393 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_enabled_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_guard_impact_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f138(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_flight_bounced_enabled:(x[7],p[16])->(conditions[4]) */
+static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][12] : 0;
+  a01=casadi_sign(a01);
+  a00=(a00-a01);
+  a01=arg[1]? arg[1][13] : 0;
+  a02=arg[0]? arg[0][3] : 0;
+  a01=(a01-a02);
+  a00=casadi_fmax(a00,a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[1]? arg[1][1] : 0;
+  a03=(a00+a01);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a00);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a01);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a01);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a01);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a10=sin(a10);
+  a09=(a09*a10);
+  a10=cos(a09);
+  a08=(a08*a10);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a00);
+  a00=arg[0]? arg[0][2] : 0;
+  a08=cos(a00);
+  a10=(a05*a08);
+  a06=(a06*a01);
+  a09=(a00+a09);
+  a11=cos(a09);
+  a11=(a06*a11);
+  a10=(a10-a11);
+  a07=(a07*a01);
+  a08=(a07*a08);
+  a10=(a10+a08);
+  a08=casadi_sq(a10);
+  a08=(a04-a08);
+  a00=sin(a00);
+  a05=(a05*a00);
+  a09=sin(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=casadi_sq(a05);
+  a04=(a04-a07);
+  a07=(a03*a04);
+  a03=(a03*a10);
+  a03=(a10*a03);
+  a07=(a07-a03);
+  a08=(a08/a07);
+  a10=(a10*a05);
+  a10=(a10/a07);
+  a05=arg[1]? arg[1][11] : 0;
+  a03=(a10/a05);
+  a00=arg[0]? arg[0][4] : 0;
+  a06=casadi_sign(a00);
+  a03=(a03*a06);
+  a03=(a08+a03);
+  if (res[0]!=0) res[0][1]=a03;
+  a02=(a02*a03);
+  a04=(a04/a07);
+  a04=(a04/a05);
+  a07=(a10*a06);
+  a04=(a04+a07);
+  a00=(a00*a04);
+  a00=(a00*a06);
+  a02=(a02-a00);
+  if (res[0]!=0) res[0][2]=a02;
+  a10=(-a10);
+  a10=casadi_fabs(a10);
+  a10=(a10/a05);
+  a08=(a08-a10);
+  if (res[0]!=0) res[0][3]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f139(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s13;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f140(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -8341,7 +18697,7 @@ static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f65(arg, res, iw, w, mem);
+  return casadi_f141(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac_alloc_mem(void) {
@@ -8427,8 +18783,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_jac_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_guard_impact_pulls:(x[7],p[14])->(g) */
-static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_pulls:(x[7],p[16])->(g) */
+static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8441,7 +18797,7 @@ static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f66(arg, res, iw, w, mem);
+  return casadi_f142(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_alloc_mem(void) {
@@ -8527,82 +18883,106 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_guard_impact_pulls_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_pulls_enabled:(x[7],p[16])->(conditions[3]) */
+static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15;
-  a00=arg[1]? arg[1][0] : 0;
-  a01=arg[1]? arg[1][1] : 0;
-  a02=(a00+a01);
+  casadi_real a12, a13;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][12] : 0;
+  a01=casadi_sign(a01);
+  a01=(a00-a01);
+  a02=arg[1]? arg[1][13] : 0;
   a03=arg[0]? arg[0][3] : 0;
-  a02=(a02*a03);
-  a04=arg[1]? arg[1][3] : 0;
-  a05=(a04*a00);
-  a06=arg[0]? arg[0][2] : 0;
-  a07=cos(a06);
-  a08=(a05*a07);
-  a09=arg[1]? arg[1][4] : 0;
-  a10=(a09*a01);
+  a02=(a02-a03);
+  a01=casadi_fmax(a01,a02);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=arg[0]? arg[0][4] : 0;
+  a02=arg[1]? arg[1][0] : 0;
+  a04=arg[1]? arg[1][1] : 0;
+  a05=(a02+a04);
+  a06=arg[1]? arg[1][5] : 0;
+  a07=arg[1]? arg[1][6] : 0;
+  a06=(a06+a07);
+  a07=arg[1]? arg[1][3] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a06=(a06+a08);
+  a08=arg[1]? arg[1][4] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a06=(a06+a09);
+  a09=arg[1]? arg[1][2] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a04);
+  a06=(a06+a10);
+  a10=-2.;
+  a10=(a10*a08);
+  a10=(a10*a09);
+  a10=(a10*a04);
   a11=arg[1]? arg[1][10] : 0;
   a12=arg[0]? arg[0][6] : 0;
   a12=sin(a12);
   a11=(a11*a12);
-  a12=(a06+a11);
-  a13=cos(a12);
-  a13=(a10*a13);
-  a08=(a08-a13);
-  a13=arg[1]? arg[1][2] : 0;
-  a14=(a13*a01);
-  a07=(a14*a07);
-  a08=(a08+a07);
-  a07=arg[0]? arg[0][5] : 0;
-  a15=(a08*a07);
-  a02=(a02+a15);
-  a03=(a08*a03);
-  a06=sin(a06);
-  a05=(a05*a06);
-  a12=sin(a12);
+  a12=cos(a11);
   a10=(a10*a12);
-  a05=(a05-a10);
-  a14=(a14*a06);
-  a05=(a05+a14);
-  a14=arg[0]? arg[0][4] : 0;
-  a05=(a05*a14);
-  a03=(a03+a05);
-  a05=arg[1]? arg[1][5] : 0;
-  a14=arg[1]? arg[1][6] : 0;
-  a05=(a05+a14);
-  a04=casadi_sq(a04);
-  a04=(a04*a00);
-  a05=(a05+a04);
-  a04=casadi_sq(a09);
-  a04=(a04*a01);
-  a05=(a05+a04);
-  a04=casadi_sq(a13);
-  a04=(a04*a01);
-  a05=(a05+a04);
-  a04=-2.;
-  a04=(a04*a09);
-  a04=(a04*a13);
-  a04=(a04*a01);
+  a06=(a06+a10);
+  a06=(a05*a06);
+  a07=(a07*a02);
+  a02=arg[0]? arg[0][2] : 0;
+  a10=sin(a02);
+  a12=(a07*a10);
+  a08=(a08*a04);
+  a11=(a02+a11);
+  a13=sin(a11);
+  a13=(a08*a13);
+  a12=(a12-a13);
+  a09=(a09*a04);
+  a10=(a09*a10);
+  a12=(a12+a10);
+  a10=casadi_sq(a12);
+  a10=(a06-a10);
+  a04=(a05*a10);
+  a02=cos(a02);
+  a07=(a07*a02);
   a11=cos(a11);
-  a04=(a04*a11);
-  a05=(a05+a04);
-  a07=(a05*a07);
-  a03=(a03+a07);
-  a03=(a03/a05);
-  a08=(a08*a03);
-  a02=(a02-a08);
-  a02=(-a02);
-  if (res[0]!=0) res[0][0]=a02;
+  a08=(a08*a11);
+  a07=(a07-a08);
+  a09=(a09*a02);
+  a07=(a07+a09);
+  a05=(a05*a07);
+  a05=(a07*a05);
+  a04=(a04-a05);
+  a10=(a10/a04);
+  a05=arg[1]? arg[1][11] : 0;
+  a10=(a10/a05);
+  a12=(a07*a12);
+  a12=(a12/a04);
+  a09=casadi_sign(a01);
+  a02=(a12*a09);
+  a10=(a10+a02);
+  a01=(a01*a10);
+  a01=(a01*a09);
+  a07=casadi_sq(a07);
+  a06=(a06-a07);
+  a06=(a06/a04);
+  a12=(a12/a05);
+  a12=(a12*a09);
+  a06=(a06+a12);
+  a03=(a03*a06);
+  a01=(a01-a03);
+  if (res[0]!=0) res[0][1]=a01;
+  a05=(1./a05);
+  a05=casadi_sign(a05);
+  a00=(a00-a05);
+  if (res[0]!=0) res[0][2]=a00;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f67(arg, res, iw, w, mem);
+  return casadi_f143(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled_alloc_mem(void) {
@@ -8667,7 +19047,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_enabled_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -8688,8 +19068,392 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_enabled_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_guard_impact_pulls_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_pulls_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f144(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_pulls_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_pulls_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_pulls_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_pulls_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_pulls_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_pulls_flight_bounced_enabled:(x[7],p[16])->(conditions[3]) */
+static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][12] : 0;
+  a01=casadi_sign(a01);
+  a01=(a00-a01);
+  a02=arg[1]? arg[1][13] : 0;
+  a03=arg[0]? arg[0][3] : 0;
+  a02=(a02-a03);
+  a01=casadi_fmax(a01,a02);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=arg[0]? arg[0][4] : 0;
+  a02=arg[1]? arg[1][0] : 0;
+  a04=arg[1]? arg[1][1] : 0;
+  a05=(a02+a04);
+  a06=arg[1]? arg[1][5] : 0;
+  a07=arg[1]? arg[1][6] : 0;
+  a06=(a06+a07);
+  a07=arg[1]? arg[1][3] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a06=(a06+a08);
+  a08=arg[1]? arg[1][4] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a06=(a06+a09);
+  a09=arg[1]? arg[1][2] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a04);
+  a06=(a06+a10);
+  a10=-2.;
+  a10=(a10*a08);
+  a10=(a10*a09);
+  a10=(a10*a04);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a12=sin(a12);
+  a11=(a11*a12);
+  a12=cos(a11);
+  a10=(a10*a12);
+  a06=(a06+a10);
+  a06=(a05*a06);
+  a07=(a07*a02);
+  a02=arg[0]? arg[0][2] : 0;
+  a10=sin(a02);
+  a12=(a07*a10);
+  a08=(a08*a04);
+  a11=(a02+a11);
+  a13=sin(a11);
+  a13=(a08*a13);
+  a12=(a12-a13);
+  a09=(a09*a04);
+  a10=(a09*a10);
+  a12=(a12+a10);
+  a10=casadi_sq(a12);
+  a10=(a06-a10);
+  a04=(a05*a10);
+  a02=cos(a02);
+  a07=(a07*a02);
+  a11=cos(a11);
+  a08=(a08*a11);
+  a07=(a07-a08);
+  a09=(a09*a02);
+  a07=(a07+a09);
+  a05=(a05*a07);
+  a05=(a07*a05);
+  a04=(a04-a05);
+  a10=(a10/a04);
+  a05=arg[1]? arg[1][11] : 0;
+  a10=(a10/a05);
+  a12=(a07*a12);
+  a12=(a12/a04);
+  a09=casadi_sign(a01);
+  a02=(a12*a09);
+  a10=(a10+a02);
+  a01=(a01*a10);
+  a01=(a01*a09);
+  a07=casadi_sq(a07);
+  a06=(a06-a07);
+  a06=(a06/a04);
+  a12=(a12/a05);
+  a12=(a12*a09);
+  a06=(a06+a12);
+  a03=(a03*a06);
+  a01=(a01-a03);
+  if (res[0]!=0) res[0][1]=a01;
+  a05=(1./a05);
+  a05=casadi_sign(a05);
+  a00=(a00-a05);
+  if (res[0]!=0) res[0][2]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f145(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_pulls_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_pulls_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_pulls_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_pulls_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_pulls_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_pulls_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f146(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_pulls_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_pulls_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_pulls_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_pulls_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_pulls_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_pulls_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_pulls_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_pulls_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -8701,7 +19465,7 @@ static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f68(arg, res, iw, w, mem);
+  return casadi_f147(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac_alloc_mem(void) {
@@ -8787,8 +19551,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_pulls_jac_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_guard_impact_slip_neg:(x[7],p[14])->(g) */
-static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_neg:(x[7],p[16])->(g) */
+static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -8801,7 +19565,7 @@ static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f69(arg, res, iw, w, mem);
+  return casadi_f148(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_alloc_mem(void) {
@@ -8887,90 +19651,104 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_impact_slip_neg_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_neg_enabled:(x[7],p[16])->(conditions[5]) */
+static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16;
-  a00=arg[1]? arg[1][0] : 0;
-  a01=arg[1]? arg[1][1] : 0;
-  a02=(a00+a01);
-  a03=arg[0]? arg[0][3] : 0;
-  a04=(a02*a03);
-  a05=arg[1]? arg[1][3] : 0;
-  a06=(a05*a00);
-  a07=arg[0]? arg[0][2] : 0;
-  a08=cos(a07);
-  a09=(a06*a08);
-  a10=arg[1]? arg[1][4] : 0;
-  a11=(a10*a01);
-  a12=arg[1]? arg[1][10] : 0;
-  a13=arg[0]? arg[0][6] : 0;
-  a13=sin(a13);
-  a12=(a12*a13);
-  a13=(a07+a12);
-  a14=cos(a13);
-  a14=(a11*a14);
-  a09=(a09-a14);
-  a14=arg[1]? arg[1][2] : 0;
-  a15=(a14*a01);
-  a08=(a15*a08);
-  a09=(a09+a08);
-  a08=arg[0]? arg[0][5] : 0;
-  a16=(a09*a08);
-  a04=(a04+a16);
-  a03=(a09*a03);
-  a07=sin(a07);
-  a06=(a06*a07);
-  a13=sin(a13);
-  a11=(a11*a13);
-  a06=(a06-a11);
-  a15=(a15*a07);
-  a06=(a06+a15);
-  a15=arg[0]? arg[0][4] : 0;
-  a07=(a06*a15);
-  a03=(a03+a07);
-  a07=arg[1]? arg[1][5] : 0;
-  a11=arg[1]? arg[1][6] : 0;
-  a07=(a07+a11);
-  a05=casadi_sq(a05);
-  a05=(a05*a00);
-  a07=(a07+a05);
-  a05=casadi_sq(a10);
-  a05=(a05*a01);
-  a07=(a07+a05);
-  a05=casadi_sq(a14);
-  a05=(a05*a01);
-  a07=(a07+a05);
-  a05=-2.;
-  a05=(a05*a10);
-  a05=(a05*a14);
-  a05=(a05*a01);
-  a12=cos(a12);
-  a05=(a05*a12);
-  a07=(a07+a05);
-  a05=(a07*a08);
-  a03=(a03+a05);
-  a03=(a03/a07);
+  casadi_real a12, a13;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][12] : 0;
+  a01=casadi_sign(a01);
+  a00=(a00-a01);
+  a01=arg[1]? arg[1][13] : 0;
+  a02=arg[0]? arg[0][3] : 0;
+  a01=(a01-a02);
+  a00=casadi_fmax(a00,a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=arg[1]? arg[1][11] : 0;
+  a03=(1./a01);
+  if (res[0]!=0) res[0][2]=a03;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=arg[1]? arg[1][1] : 0;
+  a05=(a03+a04);
+  a06=arg[1]? arg[1][5] : 0;
+  a07=arg[1]? arg[1][6] : 0;
+  a06=(a06+a07);
+  a07=arg[1]? arg[1][3] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a06=(a06+a08);
+  a08=arg[1]? arg[1][4] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a06=(a06+a09);
+  a09=arg[1]? arg[1][2] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a04);
+  a06=(a06+a10);
+  a10=-2.;
+  a10=(a10*a08);
+  a10=(a10*a09);
+  a10=(a10*a04);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a12=sin(a12);
+  a11=(a11*a12);
+  a12=cos(a11);
+  a10=(a10*a12);
+  a06=(a06+a10);
+  a06=(a05*a06);
+  a07=(a07*a03);
+  a03=arg[0]? arg[0][2] : 0;
+  a10=sin(a03);
+  a12=(a07*a10);
+  a08=(a08*a04);
+  a11=(a03+a11);
+  a13=sin(a11);
+  a13=(a08*a13);
+  a12=(a12-a13);
+  a09=(a09*a04);
+  a10=(a09*a10);
+  a12=(a12+a10);
+  a10=casadi_sq(a12);
+  a10=(a06-a10);
+  a04=(a05*a10);
+  a03=cos(a03);
+  a07=(a07*a03);
+  a11=cos(a11);
+  a08=(a08*a11);
+  a07=(a07-a08);
   a09=(a09*a03);
-  a04=(a04-a09);
-  a02=(a02*a15);
-  a08=(a06*a08);
-  a02=(a02+a08);
-  a06=(a06*a03);
-  a02=(a02-a06);
-  a06=arg[1]? arg[1][11] : 0;
-  a02=(a02/a06);
-  a04=(a04+a02);
-  a04=(-a04);
-  if (res[0]!=0) res[0][0]=a04;
+  a07=(a07+a09);
+  a05=(a05*a07);
+  a05=(a07*a05);
+  a04=(a04-a05);
+  a10=(a10/a04);
+  a10=(a10/a01);
+  a12=(a07*a12);
+  a12=(a12/a04);
+  a10=(a10-a12);
+  if (res[0]!=0) res[0][3]=a10;
+  a07=casadi_sq(a07);
+  a06=(a06-a07);
+  a06=(a06/a04);
+  a12=(a12/a01);
+  a06=(a06-a12);
+  a02=(a02*a06);
+  a00=(a00*a10);
+  a02=(a02+a00);
+  a02=(-a02);
+  if (res[0]!=0) res[0][4]=a02;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f70(arg, res, iw, w, mem);
+  return casadi_f149(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled_alloc_mem(void) {
@@ -9035,7 +19813,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_enabled_sparsi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -9056,8 +19834,390 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_enabled_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_impact_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_neg_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f150(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_neg_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_neg_flight_bounced_enabled:(x[7],p[16])->(conditions[5]) */
+static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][12] : 0;
+  a01=casadi_sign(a01);
+  a00=(a00-a01);
+  a01=arg[1]? arg[1][13] : 0;
+  a02=arg[0]? arg[0][3] : 0;
+  a01=(a01-a02);
+  a00=casadi_fmax(a00,a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=arg[1]? arg[1][11] : 0;
+  a03=(1./a01);
+  if (res[0]!=0) res[0][2]=a03;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=arg[1]? arg[1][1] : 0;
+  a05=(a03+a04);
+  a06=arg[1]? arg[1][5] : 0;
+  a07=arg[1]? arg[1][6] : 0;
+  a06=(a06+a07);
+  a07=arg[1]? arg[1][3] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a06=(a06+a08);
+  a08=arg[1]? arg[1][4] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a06=(a06+a09);
+  a09=arg[1]? arg[1][2] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a04);
+  a06=(a06+a10);
+  a10=-2.;
+  a10=(a10*a08);
+  a10=(a10*a09);
+  a10=(a10*a04);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a12=sin(a12);
+  a11=(a11*a12);
+  a12=cos(a11);
+  a10=(a10*a12);
+  a06=(a06+a10);
+  a06=(a05*a06);
+  a07=(a07*a03);
+  a03=arg[0]? arg[0][2] : 0;
+  a10=sin(a03);
+  a12=(a07*a10);
+  a08=(a08*a04);
+  a11=(a03+a11);
+  a13=sin(a11);
+  a13=(a08*a13);
+  a12=(a12-a13);
+  a09=(a09*a04);
+  a10=(a09*a10);
+  a12=(a12+a10);
+  a10=casadi_sq(a12);
+  a10=(a06-a10);
+  a04=(a05*a10);
+  a03=cos(a03);
+  a07=(a07*a03);
+  a11=cos(a11);
+  a08=(a08*a11);
+  a07=(a07-a08);
+  a09=(a09*a03);
+  a07=(a07+a09);
+  a05=(a05*a07);
+  a05=(a07*a05);
+  a04=(a04-a05);
+  a10=(a10/a04);
+  a10=(a10/a01);
+  a12=(a07*a12);
+  a12=(a12/a04);
+  a10=(a10-a12);
+  if (res[0]!=0) res[0][3]=a10;
+  a07=casadi_sq(a07);
+  a06=(a06-a07);
+  a06=(a06/a04);
+  a12=(a12/a01);
+  a06=(a06-a12);
+  a02=(a02*a06);
+  a00=(a00*a10);
+  a02=(a02+a00);
+  a02=(-a02);
+  if (res[0]!=0) res[0][4]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f151(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_neg_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_neg_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f152(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -9069,7 +20229,7 @@ static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f71(arg, res, iw, w, mem);
+  return casadi_f153(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac_alloc_mem(void) {
@@ -9155,8 +20315,776 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_guard_impact_slip_pos:(x[7],p[14])->(g) */
-static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_neg_reverses:(x[7],p[16])->(g) */
+static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f154(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_neg_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_neg_reverses_enabled:(x[7],p[16])->(conditions[5]) */
+static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][12] : 0;
+  a01=casadi_sign(a01);
+  a00=(a00-a01);
+  a01=arg[1]? arg[1][13] : 0;
+  a02=arg[0]? arg[0][3] : 0;
+  a01=(a01-a02);
+  a00=casadi_fmax(a00,a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a01+a03);
+  a05=arg[1]? arg[1][5] : 0;
+  a06=arg[1]? arg[1][6] : 0;
+  a05=(a05+a06);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a05=(a05+a08);
+  a08=arg[1]? arg[1][2] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a03);
+  a05=(a05+a09);
+  a09=-2.;
+  a09=(a09*a07);
+  a09=(a09*a08);
+  a09=(a09*a03);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a11=sin(a11);
+  a10=(a10*a11);
+  a11=cos(a10);
+  a09=(a09*a11);
+  a05=(a05+a09);
+  a05=(a04*a05);
+  a06=(a06*a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a09=cos(a01);
+  a11=(a06*a09);
+  a07=(a07*a03);
+  a10=(a01+a10);
+  a12=cos(a10);
+  a12=(a07*a12);
+  a11=(a11-a12);
+  a08=(a08*a03);
+  a09=(a08*a09);
+  a11=(a11+a09);
+  a09=casadi_sq(a11);
+  a09=(a05-a09);
+  a01=sin(a01);
+  a06=(a06*a01);
+  a10=sin(a10);
+  a07=(a07*a10);
+  a06=(a06-a07);
+  a08=(a08*a01);
+  a06=(a06+a08);
+  a08=casadi_sq(a06);
+  a05=(a05-a08);
+  a08=(a04*a05);
+  a04=(a04*a11);
+  a04=(a11*a04);
+  a08=(a08-a04);
+  a09=(a09/a08);
+  a11=(a11*a06);
+  a11=(a11/a08);
+  a06=arg[1]? arg[1][11] : 0;
+  a04=(a11/a06);
+  a04=(a09-a04);
+  if (res[0]!=0) res[0][2]=a04;
+  a02=(a02*a04);
+  a05=(a05/a08);
+  a05=(a05/a06);
+  a05=(a05-a11);
+  a00=(a00*a05);
+  a02=(a02+a00);
+  if (res[0]!=0) res[0][3]=a02;
+  a11=(-a11);
+  a11=casadi_fabs(a11);
+  a11=(a11/a06);
+  a11=(a11-a09);
+  if (res[0]!=0) res[0][4]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f155(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_reverses_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_reverses_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_neg_reverses_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_reverses_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_reverses_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_reverses_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_reverses_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_neg_reverses_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f156(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_reverses_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_reverses_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_neg_reverses_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_reverses_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_reverses_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled:(x[7],p[16])->(conditions[5]) */
+static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][12] : 0;
+  a01=casadi_sign(a01);
+  a00=(a00-a01);
+  a01=arg[1]? arg[1][13] : 0;
+  a02=arg[0]? arg[0][3] : 0;
+  a01=(a01-a02);
+  a00=casadi_fmax(a00,a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a01+a03);
+  a05=arg[1]? arg[1][5] : 0;
+  a06=arg[1]? arg[1][6] : 0;
+  a05=(a05+a06);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a05=(a05+a08);
+  a08=arg[1]? arg[1][2] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a03);
+  a05=(a05+a09);
+  a09=-2.;
+  a09=(a09*a07);
+  a09=(a09*a08);
+  a09=(a09*a03);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a11=sin(a11);
+  a10=(a10*a11);
+  a11=cos(a10);
+  a09=(a09*a11);
+  a05=(a05+a09);
+  a05=(a04*a05);
+  a06=(a06*a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a09=cos(a01);
+  a11=(a06*a09);
+  a07=(a07*a03);
+  a10=(a01+a10);
+  a12=cos(a10);
+  a12=(a07*a12);
+  a11=(a11-a12);
+  a08=(a08*a03);
+  a09=(a08*a09);
+  a11=(a11+a09);
+  a09=casadi_sq(a11);
+  a09=(a05-a09);
+  a01=sin(a01);
+  a06=(a06*a01);
+  a10=sin(a10);
+  a07=(a07*a10);
+  a06=(a06-a07);
+  a08=(a08*a01);
+  a06=(a06+a08);
+  a08=casadi_sq(a06);
+  a05=(a05-a08);
+  a08=(a04*a05);
+  a04=(a04*a11);
+  a04=(a11*a04);
+  a08=(a08-a04);
+  a09=(a09/a08);
+  a11=(a11*a06);
+  a11=(a11/a08);
+  a06=arg[1]? arg[1][11] : 0;
+  a04=(a11/a06);
+  a04=(a09-a04);
+  if (res[0]!=0) res[0][2]=a04;
+  a02=(a02*a04);
+  a05=(a05/a08);
+  a05=(a05/a06);
+  a05=(a05-a11);
+  a00=(a00*a05);
+  a02=(a02+a00);
+  if (res[0]!=0) res[0][3]=a02;
+  a11=(-a11);
+  a11=casadi_fabs(a11);
+  a11=(a11/a06);
+  a11=(a11-a09);
+  if (res[0]!=0) res[0][4]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f157(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_neg_reverses_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f158(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_neg_reverses_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f159(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_neg_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_neg_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_neg_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_neg_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_pos:(x[7],p[16])->(g) */
+static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9169,7 +21097,7 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f72(arg, res, iw, w, mem);
+  return casadi_f160(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_alloc_mem(void) {
@@ -9255,89 +21183,102 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_impact_slip_pos_enabled:(x[7],p[14])->(conditions) */
-static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_pos_enabled:(x[7],p[16])->(conditions[5]) */
+static int casadi_f161(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16;
-  a00=arg[1]? arg[1][0] : 0;
-  a01=arg[1]? arg[1][1] : 0;
-  a02=(a00+a01);
-  a03=arg[0]? arg[0][4] : 0;
-  a04=(a02*a03);
-  a05=arg[1]? arg[1][3] : 0;
-  a06=(a05*a00);
-  a07=arg[0]? arg[0][2] : 0;
-  a08=sin(a07);
-  a09=(a06*a08);
-  a10=arg[1]? arg[1][4] : 0;
-  a11=(a10*a01);
+  casadi_real a12, a13, a14, a15;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][12] : 0;
+  a01=casadi_sign(a01);
+  a00=(a00-a01);
+  a01=arg[1]? arg[1][13] : 0;
+  a02=arg[0]? arg[0][3] : 0;
+  a01=(a01-a02);
+  a00=casadi_fmax(a00,a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[1]? arg[1][11] : 0;
+  a03=(1./a01);
+  if (res[0]!=0) res[0][2]=a03;
+  a03=arg[1]? arg[1][3] : 0;
+  a04=arg[1]? arg[1][0] : 0;
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][2] : 0;
+  a07=cos(a06);
+  a08=(a05*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=arg[1]? arg[1][1] : 0;
+  a11=(a09*a10);
   a12=arg[1]? arg[1][10] : 0;
   a13=arg[0]? arg[0][6] : 0;
   a13=sin(a13);
   a12=(a12*a13);
-  a13=(a07+a12);
-  a14=sin(a13);
+  a13=(a06+a12);
+  a14=cos(a13);
   a14=(a11*a14);
-  a09=(a09-a14);
+  a08=(a08-a14);
   a14=arg[1]? arg[1][2] : 0;
-  a15=(a14*a01);
-  a08=(a15*a08);
-  a09=(a09+a08);
-  a08=arg[0]? arg[0][5] : 0;
-  a16=(a09*a08);
-  a04=(a04+a16);
-  a07=cos(a07);
-  a06=(a06*a07);
-  a13=cos(a13);
+  a15=(a14*a10);
+  a07=(a15*a07);
+  a08=(a08+a07);
+  a06=sin(a06);
+  a05=(a05*a06);
+  a13=sin(a13);
   a11=(a11*a13);
-  a06=(a06-a11);
-  a15=(a15*a07);
-  a06=(a06+a15);
-  a15=arg[0]? arg[0][3] : 0;
-  a07=(a06*a15);
-  a03=(a09*a03);
-  a07=(a07+a03);
-  a03=arg[1]? arg[1][5] : 0;
-  a11=arg[1]? arg[1][6] : 0;
-  a03=(a03+a11);
-  a05=casadi_sq(a05);
-  a05=(a05*a00);
-  a03=(a03+a05);
-  a05=casadi_sq(a10);
-  a05=(a05*a01);
-  a03=(a03+a05);
-  a05=casadi_sq(a14);
-  a05=(a05*a01);
-  a03=(a03+a05);
-  a05=-2.;
-  a05=(a05*a10);
-  a05=(a05*a14);
-  a05=(a05*a01);
+  a05=(a05-a11);
+  a15=(a15*a06);
+  a05=(a05+a15);
+  a15=(a08*a05);
+  a06=(a04+a10);
+  a11=arg[1]? arg[1][5] : 0;
+  a13=arg[1]? arg[1][6] : 0;
+  a11=(a11+a13);
+  a03=casadi_sq(a03);
+  a03=(a03*a04);
+  a11=(a11+a03);
+  a03=casadi_sq(a09);
+  a03=(a03*a10);
+  a11=(a11+a03);
+  a03=casadi_sq(a14);
+  a03=(a03*a10);
+  a11=(a11+a03);
+  a03=-2.;
+  a03=(a03*a09);
+  a03=(a03*a14);
+  a03=(a03*a10);
   a12=cos(a12);
-  a05=(a05*a12);
-  a03=(a03+a05);
-  a05=(a03*a08);
-  a07=(a07+a05);
-  a07=(a07/a03);
-  a09=(a09*a07);
-  a04=(a04-a09);
-  a09=arg[1]? arg[1][11] : 0;
-  a04=(a04/a09);
-  a02=(a02*a15);
-  a08=(a06*a08);
-  a02=(a02+a08);
-  a06=(a06*a07);
-  a02=(a02-a06);
-  a04=(a04-a02);
-  if (res[0]!=0) res[0][0]=a04;
+  a03=(a03*a12);
+  a11=(a11+a03);
+  a11=(a06*a11);
+  a05=casadi_sq(a05);
+  a05=(a11-a05);
+  a03=(a06*a05);
+  a06=(a06*a08);
+  a06=(a08*a06);
+  a03=(a03-a06);
+  a15=(a15/a03);
+  a05=(a05/a03);
+  a05=(a05/a01);
+  a05=(a15+a05);
+  if (res[0]!=0) res[0][3]=a05;
+  a00=(a00*a05);
+  a08=casadi_sq(a08);
+  a11=(a11-a08);
+  a11=(a11/a03);
+  a15=(a15/a01);
+  a11=(a11+a15);
+  a02=(a02*a11);
+  a00=(a00-a02);
+  if (res[0]!=0) res[0][4]=a00;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f73(arg, res, iw, w, mem);
+  return casadi_f161(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled_alloc_mem(void) {
@@ -9402,7 +21343,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_enabled_sparsi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -9423,8 +21364,388 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_enabled_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_impact_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_pos_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f162(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f162(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_pos_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_pos_flight_bounced_enabled:(x[7],p[16])->(conditions[5]) */
+static int casadi_f163(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][12] : 0;
+  a01=casadi_sign(a01);
+  a00=(a00-a01);
+  a01=arg[1]? arg[1][13] : 0;
+  a02=arg[0]? arg[0][3] : 0;
+  a01=(a01-a02);
+  a00=casadi_fmax(a00,a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[1]? arg[1][11] : 0;
+  a03=(1./a01);
+  if (res[0]!=0) res[0][2]=a03;
+  a03=arg[1]? arg[1][3] : 0;
+  a04=arg[1]? arg[1][0] : 0;
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][2] : 0;
+  a07=cos(a06);
+  a08=(a05*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=arg[1]? arg[1][1] : 0;
+  a11=(a09*a10);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a13=sin(a13);
+  a12=(a12*a13);
+  a13=(a06+a12);
+  a14=cos(a13);
+  a14=(a11*a14);
+  a08=(a08-a14);
+  a14=arg[1]? arg[1][2] : 0;
+  a15=(a14*a10);
+  a07=(a15*a07);
+  a08=(a08+a07);
+  a06=sin(a06);
+  a05=(a05*a06);
+  a13=sin(a13);
+  a11=(a11*a13);
+  a05=(a05-a11);
+  a15=(a15*a06);
+  a05=(a05+a15);
+  a15=(a08*a05);
+  a06=(a04+a10);
+  a11=arg[1]? arg[1][5] : 0;
+  a13=arg[1]? arg[1][6] : 0;
+  a11=(a11+a13);
+  a03=casadi_sq(a03);
+  a03=(a03*a04);
+  a11=(a11+a03);
+  a03=casadi_sq(a09);
+  a03=(a03*a10);
+  a11=(a11+a03);
+  a03=casadi_sq(a14);
+  a03=(a03*a10);
+  a11=(a11+a03);
+  a03=-2.;
+  a03=(a03*a09);
+  a03=(a03*a14);
+  a03=(a03*a10);
+  a12=cos(a12);
+  a03=(a03*a12);
+  a11=(a11+a03);
+  a11=(a06*a11);
+  a05=casadi_sq(a05);
+  a05=(a11-a05);
+  a03=(a06*a05);
+  a06=(a06*a08);
+  a06=(a08*a06);
+  a03=(a03-a06);
+  a15=(a15/a03);
+  a05=(a05/a03);
+  a05=(a05/a01);
+  a05=(a15+a05);
+  if (res[0]!=0) res[0][3]=a05;
+  a00=(a00*a05);
+  a08=casadi_sq(a08);
+  a11=(a11-a08);
+  a11=(a11/a03);
+  a15=(a15/a01);
+  a11=(a11+a15);
+  a02=(a02*a11);
+  a00=(a00-a02);
+  if (res[0]!=0) res[0][4]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f163(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_pos_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_pos_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f164(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f164(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -9436,7 +21757,7 @@ static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f74(arg, res, iw, w, mem);
+  return casadi_f165(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac_alloc_mem(void) {
@@ -9522,8 +21843,774 @@ CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_guard_motor_phase:(x[7],p[14])->(g) */
-static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_impact_slip_pos_reverses:(x[7],p[16])->(g) */
+static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f166(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_pos_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_pos_reverses_enabled:(x[7],p[16])->(conditions[5]) */
+static int casadi_f167(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][12] : 0;
+  a01=casadi_sign(a01);
+  a00=(a00-a01);
+  a01=arg[1]? arg[1][13] : 0;
+  a02=arg[0]? arg[0][3] : 0;
+  a01=(a01-a02);
+  a00=casadi_fmax(a00,a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[1]? arg[1][0] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a01+a03);
+  a05=arg[1]? arg[1][5] : 0;
+  a06=arg[1]? arg[1][6] : 0;
+  a05=(a05+a06);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a05=(a05+a08);
+  a08=arg[1]? arg[1][2] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a03);
+  a05=(a05+a09);
+  a09=-2.;
+  a09=(a09*a07);
+  a09=(a09*a08);
+  a09=(a09*a03);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a11=sin(a11);
+  a10=(a10*a11);
+  a11=cos(a10);
+  a09=(a09*a11);
+  a05=(a05+a09);
+  a05=(a04*a05);
+  a06=(a06*a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a09=cos(a01);
+  a11=(a06*a09);
+  a07=(a07*a03);
+  a10=(a01+a10);
+  a12=cos(a10);
+  a12=(a07*a12);
+  a11=(a11-a12);
+  a08=(a08*a03);
+  a09=(a08*a09);
+  a11=(a11+a09);
+  a09=casadi_sq(a11);
+  a09=(a05-a09);
+  a01=sin(a01);
+  a06=(a06*a01);
+  a10=sin(a10);
+  a07=(a07*a10);
+  a06=(a06-a07);
+  a08=(a08*a01);
+  a06=(a06+a08);
+  a08=casadi_sq(a06);
+  a05=(a05-a08);
+  a08=(a04*a05);
+  a04=(a04*a11);
+  a04=(a11*a04);
+  a08=(a08-a04);
+  a09=(a09/a08);
+  a11=(a11*a06);
+  a11=(a11/a08);
+  a06=arg[1]? arg[1][11] : 0;
+  a04=(a11/a06);
+  a04=(a09+a04);
+  if (res[0]!=0) res[0][2]=a04;
+  a02=(a02*a04);
+  a05=(a05/a08);
+  a05=(a05/a06);
+  a05=(a11+a05);
+  a00=(a00*a05);
+  a02=(a02-a00);
+  if (res[0]!=0) res[0][3]=a02;
+  a11=(-a11);
+  a11=casadi_fabs(a11);
+  a11=(a11/a06);
+  a11=(a11-a09);
+  if (res[0]!=0) res[0][4]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f167(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_reverses_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_reverses_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_pos_reverses_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_reverses_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_reverses_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_reverses_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_reverses_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_pos_reverses_flight_bounced:(x[7],p[16])->(g) */
+static int casadi_f168(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[1]? arg[1][7] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f168(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_reverses_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_reverses_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_pos_reverses_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_reverses_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_reverses_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled:(x[7],p[16])->(conditions[5]) */
+static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12;
+  a00=5.0000000000000000e-01;
+  a01=arg[1]? arg[1][12] : 0;
+  a01=casadi_sign(a01);
+  a00=(a00-a01);
+  a01=arg[1]? arg[1][13] : 0;
+  a02=arg[0]? arg[0][3] : 0;
+  a01=(a01-a02);
+  a00=casadi_fmax(a00,a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[1]? arg[1][0] : 0;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=(a01+a03);
+  a05=arg[1]? arg[1][5] : 0;
+  a06=arg[1]? arg[1][6] : 0;
+  a05=(a05+a06);
+  a06=arg[1]? arg[1][3] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a01);
+  a05=(a05+a07);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a03);
+  a05=(a05+a08);
+  a08=arg[1]? arg[1][2] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a03);
+  a05=(a05+a09);
+  a09=-2.;
+  a09=(a09*a07);
+  a09=(a09*a08);
+  a09=(a09*a03);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a11=sin(a11);
+  a10=(a10*a11);
+  a11=cos(a10);
+  a09=(a09*a11);
+  a05=(a05+a09);
+  a05=(a04*a05);
+  a06=(a06*a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a09=cos(a01);
+  a11=(a06*a09);
+  a07=(a07*a03);
+  a10=(a01+a10);
+  a12=cos(a10);
+  a12=(a07*a12);
+  a11=(a11-a12);
+  a08=(a08*a03);
+  a09=(a08*a09);
+  a11=(a11+a09);
+  a09=casadi_sq(a11);
+  a09=(a05-a09);
+  a01=sin(a01);
+  a06=(a06*a01);
+  a10=sin(a10);
+  a07=(a07*a10);
+  a06=(a06-a07);
+  a08=(a08*a01);
+  a06=(a06+a08);
+  a08=casadi_sq(a06);
+  a05=(a05-a08);
+  a08=(a04*a05);
+  a04=(a04*a11);
+  a04=(a11*a04);
+  a08=(a08-a04);
+  a09=(a09/a08);
+  a11=(a11*a06);
+  a11=(a11/a08);
+  a06=arg[1]? arg[1][11] : 0;
+  a04=(a11/a06);
+  a04=(a09+a04);
+  if (res[0]!=0) res[0][2]=a04;
+  a02=(a02*a04);
+  a05=(a05/a08);
+  a05=(a05/a06);
+  a05=(a11+a05);
+  a00=(a00*a05);
+  a02=(a02-a00);
+  if (res[0]!=0) res[0][3]=a02;
+  a11=(-a11);
+  a11=casadi_fabs(a11);
+  a11=(a11/a06);
+  a11=(a11-a09);
+  if (res[0]!=0) res[0][4]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f169(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_pos_reverses_flight_bounced_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f170(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_impact_slip_pos_reverses_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f171(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f171(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_guard_impact_slip_pos_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_guard_impact_slip_pos_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_guard_impact_slip_pos_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_guard_impact_slip_pos_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_impact_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_guard_impact_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_guard_motor_phase:(x[7],p[16])->(g) */
+static int casadi_f172(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9535,7 +22622,7 @@ static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f75(arg, res, iw, w, mem);
+  return casadi_f172(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_alloc_mem(void) {
@@ -9621,8 +22708,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_guard_motor_phase_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9634,7 +22721,7 @@ static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f76(arg, res, iw, w, mem);
+  return casadi_f173(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac_alloc_mem(void) {
@@ -9699,7 +22786,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -9720,8 +22807,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_neg:(x[7],p[14])->(g) */
-static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_neg:(x[7],p[16])->(g) */
+static int casadi_f174(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9733,7 +22820,7 @@ static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f77(arg, res, iw, w, mem);
+  return casadi_f174(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_alloc_mem(void) {
@@ -9819,8 +22906,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f175(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9832,7 +22919,7 @@ static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f78(arg, res, iw, w, mem);
+  return casadi_f175(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -9897,7 +22984,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_neg_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -9918,8 +23005,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_neg_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_pos:(x[7],p[14])->(g) */
-static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_pos:(x[7],p[16])->(g) */
+static int casadi_f176(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -9931,7 +23018,7 @@ static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f79(arg, res, iw, w, mem);
+  return casadi_f176(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_alloc_mem(void) {
@@ -10017,8 +23104,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_motor_phase_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_motor_phase_stance_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10030,7 +23117,7 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f80(arg, res, iw, w, mem);
+  return casadi_f177(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -10095,7 +23182,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_pos_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -10116,8 +23203,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_motor_phase_stance_slip_pos_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_release:(x[7],p[14])->(g) */
-static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release:(x[7],p[16])->(g) */
+static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10251,7 +23338,7 @@ static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f81(arg, res, iw, w, mem);
+  return casadi_f178(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_alloc_mem(void) {
@@ -10337,8 +23424,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_guard_release_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10533,7 +23620,7 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f82(arg, res, iw, w, mem);
+  return casadi_f179(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_jac_alloc_mem(void) {
@@ -10598,7 +23685,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_jac_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -10619,8 +23706,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_jac_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_neg:(x[7],p[14])->(g) */
-static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_neg:(x[7],p[16])->(g) */
+static int casadi_f180(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -10910,7 +23997,7 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f83(arg, res, iw, w, mem);
+  return casadi_f180(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_alloc_mem(void) {
@@ -10996,8 +24083,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_neg_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_neg_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f181(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -11675,7 +24762,7 @@ static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f84(arg, res, iw, w, mem);
+  return casadi_f181(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -11740,7 +24827,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_neg_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -11761,8 +24848,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_neg_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_pos:(x[7],p[14])->(g) */
-static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_pos:(x[7],p[16])->(g) */
+static int casadi_f182(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12052,7 +25139,7 @@ static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f85(arg, res, iw, w, mem);
+  return casadi_f182(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_alloc_mem(void) {
@@ -12138,8 +25225,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_guard_release_stance_slip_pos_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_release_stance_slip_pos_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f183(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -12817,7 +25904,7 @@ static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f86(arg, res, iw, w, mem);
+  return casadi_f183(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -12882,7 +25969,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_pos_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -12903,8 +25990,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_release_stance_slip_pos_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_guard_stance_painleve_flight_consistent:(x[7],p[14])->(g) */
-static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_painleve_flight_consistent:(x[7],p[16])->(g) */
+static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13093,7 +26180,7 @@ static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f87(arg, res, iw, w, mem);
+  return casadi_f184(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_alloc_mem(void) {
@@ -13179,8 +26266,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_work_bytes
   return 0;
 }
 
-/* dsac_guard_stance_painleve_flight_consistent_enabled:(x[7],p[14])->(conditions[2]) */
-static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_painleve_flight_consistent_enabled:(x[7],p[16])->(conditions[2]) */
+static int casadi_f185(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13189,14 +26276,14 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=(1./a0);
   if (res[0]!=0) res[0][0]=a0;
   a0=-1.5000000000000000e+00;
-  a1=arg[1]? arg[1][13] : 0;
+  a1=arg[1]? arg[1][15] : 0;
   a0=(a0+a1);
   if (res[0]!=0) res[0][1]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f88(arg, res, iw, w, mem);
+  return casadi_f185(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_enabled_alloc_mem(void) {
@@ -13261,7 +26348,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consist
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consistent_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -13282,8 +26369,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_enabled_wo
   return 0;
 }
 
-/* dsac_guard_stance_painleve_flight_consistent_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_painleve_flight_consistent_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f186(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13633,7 +26720,7 @@ static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f89(arg, res, iw, w, mem);
+  return casadi_f186(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_jac_alloc_mem(void) {
@@ -13698,7 +26785,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consist
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_painleve_flight_consistent_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -13719,8 +26806,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_painleve_flight_consistent_jac_work_b
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins:(x[7],p[14])->(g) */
-static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_begins:(x[7],p[16])->(g) */
+static int casadi_f187(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -13886,7 +26973,7 @@ static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f90(arg, res, iw, w, mem);
+  return casadi_f187(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_alloc_mem(void) {
@@ -13972,8 +27059,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins_enabled:(x[7],p[14])->(conditions[2]) */
-static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_begins_enabled:(x[7],p[16])->(conditions[2]) */
+static int casadi_f188(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14046,7 +27133,7 @@ static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f91(arg, res, iw, w, mem);
+  return casadi_f188(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_alloc_mem(void) {
@@ -14111,7 +27198,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -14132,8 +27219,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_begins_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_begins_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f189(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14377,7 +27464,7 @@ static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f92(arg, res, iw, w, mem);
+  return casadi_f189(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -14442,7 +27529,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -14463,8 +27550,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve:(x[7],p[14])->(g) */
-static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve:(x[7],p[16])->(g) */
+static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14630,7 +27717,7 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f93(arg, res, iw, w, mem);
+  return casadi_f190(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_alloc_mem(void) {
@@ -14716,8 +27803,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_enabled:(x[7],p[14])->(conditions[3]) */
-static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_enabled:(x[7],p[16])->(conditions[3]) */
+static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -14788,14 +27875,14 @@ static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(-a04);
   if (res[0]!=0) res[0][1]=a04;
   a04=5.0000000000000000e-01;
-  a05=arg[1]? arg[1][13] : 0;
+  a05=arg[1]? arg[1][15] : 0;
   a04=(a04-a05);
   if (res[0]!=0) res[0][2]=a04;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f94(arg, res, iw, w, mem);
+  return casadi_f191(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_alloc_mem(void) {
@@ -14881,8 +27968,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f192(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15126,7 +28213,7 @@ static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f95(arg, res, iw, w, mem);
+  return casadi_f192(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_alloc_mem(void) {
@@ -15191,7 +28278,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15212,8 +28299,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_leaves:(x[7],p[14])->(g) */
-static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_leaves:(x[7],p[16])->(g) */
+static int casadi_f193(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15379,7 +28466,7 @@ static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f96(arg, res, iw, w, mem);
+  return casadi_f193(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_alloc_mem(void) {
@@ -15465,8 +28552,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_leaves_enabled:(x[7],p[14])->(conditions[3]) */
-static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_leaves_enabled:(x[7],p[16])->(conditions[3]) */
+static int casadi_f194(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15537,14 +28624,14 @@ static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(-a04);
   if (res[0]!=0) res[0][1]=a04;
   a04=-5.0000000000000000e-01;
-  a05=arg[1]? arg[1][13] : 0;
+  a05=arg[1]? arg[1][15] : 0;
   a04=(a04+a05);
   if (res[0]!=0) res[0][2]=a04;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f97(arg, res, iw, w, mem);
+  return casadi_f194(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_enabled_alloc_mem(void) {
@@ -15630,8 +28717,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_enabled_work
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_painleve_leaves_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_painleve_leaves_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f195(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15875,7 +28962,7 @@ static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f98(arg, res, iw, w, mem);
+  return casadi_f195(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_jac_alloc_mem(void) {
@@ -15940,7 +29027,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_leave
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_painleve_leaves_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -15961,8 +29048,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_painleve_leaves_jac_work_byt
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses:(x[7],p[14])->(g) */
-static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_reverses:(x[7],p[16])->(g) */
+static int casadi_f196(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -15973,7 +29060,7 @@ static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f99(arg, res, iw, w, mem);
+  return casadi_f196(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_alloc_mem(void) {
@@ -16059,8 +29146,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses_enabled:(x[7],p[14])->(conditions[2]) */
-static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_reverses_enabled:(x[7],p[16])->(conditions[2]) */
+static int casadi_f197(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16352,7 +29439,7 @@ static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f100(arg, res, iw, w, mem);
+  return casadi_f197(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_alloc_mem(void) {
@@ -16417,7 +29504,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -16438,8 +29525,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_reverses_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_reverses_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f198(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -16451,7 +29538,7 @@ static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f101(arg, res, iw, w, mem);
+  return casadi_f198(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -16516,7 +29603,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -16537,8 +29624,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_sticks:(x[7],p[14])->(g) */
-static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_sticks:(x[7],p[16])->(g) */
+static int casadi_f199(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16549,7 +29636,7 @@ static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f102(arg, res, iw, w, mem);
+  return casadi_f199(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_alloc_mem(void) {
@@ -16635,8 +29722,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_sticks_enabled:(x[7],p[14])->(conditions[2]) */
-static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_sticks_enabled:(x[7],p[16])->(conditions[2]) */
+static int casadi_f200(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -16805,7 +29892,7 @@ static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f103(arg, res, iw, w, mem);
+  return casadi_f200(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_alloc_mem(void) {
@@ -16870,7 +29957,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -16891,8 +29978,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_sticks_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_sticks_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f201(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -16904,7 +29991,7 @@ static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f104(arg, res, iw, w, mem);
+  return casadi_f201(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -16969,7 +30056,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -16990,8 +30077,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_stops_inconsistently:(x[7],p[14])->(g) */
-static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_stops_inconsistently:(x[7],p[16])->(g) */
+static int casadi_f202(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17002,7 +30089,7 @@ static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f105(arg, res, iw, w, mem);
+  return casadi_f202(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_alloc_mem(void) {
@@ -17088,8 +30175,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_work_by
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_stops_inconsistently_enabled:(x[7],p[14])->(conditions[2]) */
-static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_stops_inconsistently_enabled:(x[7],p[16])->(conditions[2]) */
+static int casadi_f203(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17393,7 +30480,7 @@ static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f106(arg, res, iw, w, mem);
+  return casadi_f203(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled_alloc_mem(void) {
@@ -17458,7 +30545,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -17479,8 +30566,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_enabled
   return 0;
 }
 
-/* dsac_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_neg_stops_inconsistently_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f204(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -17492,7 +30579,7 @@ static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f107(arg, res, iw, w, mem);
+  return casadi_f204(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
@@ -17557,7 +30644,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -17578,8 +30665,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_neg_stops_inconsistently_jac_wor
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins:(x[7],p[14])->(g) */
-static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins:(x[7],p[16])->(g) */
+static int casadi_f205(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17745,7 +30832,7 @@ static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f108(arg, res, iw, w, mem);
+  return casadi_f205(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_alloc_mem(void) {
@@ -17831,8 +30918,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins_enabled:(x[7],p[14])->(conditions[2]) */
-static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins_enabled:(x[7],p[16])->(conditions[2]) */
+static int casadi_f206(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -17905,7 +30992,7 @@ static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f109(arg, res, iw, w, mem);
+  return casadi_f206(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_alloc_mem(void) {
@@ -17970,7 +31057,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -17991,8 +31078,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_begins_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_begins_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f207(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18236,7 +31323,7 @@ static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f110(arg, res, iw, w, mem);
+  return casadi_f207(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -18301,7 +31388,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -18322,8 +31409,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve:(x[7],p[14])->(g) */
-static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve:(x[7],p[16])->(g) */
+static int casadi_f208(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18489,7 +31576,7 @@ static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f111(arg, res, iw, w, mem);
+  return casadi_f208(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_alloc_mem(void) {
@@ -18575,8 +31662,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_enabled:(x[7],p[14])->(conditions[3]) */
-static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_enabled:(x[7],p[16])->(conditions[3]) */
+static int casadi_f209(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18647,14 +31734,14 @@ static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* i
   a04=(-a04);
   if (res[0]!=0) res[0][1]=a04;
   a04=5.0000000000000000e-01;
-  a05=arg[1]? arg[1][13] : 0;
+  a05=arg[1]? arg[1][15] : 0;
   a04=(a04-a05);
   if (res[0]!=0) res[0][2]=a04;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f112(arg, res, iw, w, mem);
+  return casadi_f209(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_alloc_mem(void) {
@@ -18740,8 +31827,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f210(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -18985,7 +32072,7 @@ static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f113(arg, res, iw, w, mem);
+  return casadi_f210(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_alloc_mem(void) {
@@ -19050,7 +32137,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -19071,8 +32158,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_leaves:(x[7],p[14])->(g) */
-static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_leaves:(x[7],p[16])->(g) */
+static int casadi_f211(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19238,7 +32325,7 @@ static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f114(arg, res, iw, w, mem);
+  return casadi_f211(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_alloc_mem(void) {
@@ -19324,8 +32411,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_work_bytes(c
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_leaves_enabled:(x[7],p[14])->(conditions[3]) */
-static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_leaves_enabled:(x[7],p[16])->(conditions[3]) */
+static int casadi_f212(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19396,14 +32483,14 @@ static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* i
   a04=(-a04);
   if (res[0]!=0) res[0][1]=a04;
   a04=-5.0000000000000000e-01;
-  a05=arg[1]? arg[1][13] : 0;
+  a05=arg[1]? arg[1][15] : 0;
   a04=(a04+a05);
   if (res[0]!=0) res[0][2]=a04;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f115(arg, res, iw, w, mem);
+  return casadi_f212(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_enabled_alloc_mem(void) {
@@ -19489,8 +32576,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_enabled_work
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_painleve_leaves_jac:(x[7],p[14])->(dg_dx[1x7,3nz]) */
-static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_painleve_leaves_jac:(x[7],p[16])->(dg_dx[1x7,3nz]) */
+static int casadi_f213(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19734,7 +32821,7 @@ static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f116(arg, res, iw, w, mem);
+  return casadi_f213(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_jac_alloc_mem(void) {
@@ -19799,7 +32886,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_leave
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_painleve_leaves_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -19820,8 +32907,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_painleve_leaves_jac_work_byt
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses:(x[7],p[14])->(g) */
-static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_reverses:(x[7],p[16])->(g) */
+static int casadi_f214(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -19832,7 +32919,7 @@ static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f117(arg, res, iw, w, mem);
+  return casadi_f214(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_alloc_mem(void) {
@@ -19918,8 +33005,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses_enabled:(x[7],p[14])->(conditions[2]) */
-static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_reverses_enabled:(x[7],p[16])->(conditions[2]) */
+static int casadi_f215(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20212,7 +33299,7 @@ static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f118(arg, res, iw, w, mem);
+  return casadi_f215(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_alloc_mem(void) {
@@ -20277,7 +33364,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_enabl
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -20298,8 +33385,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_enabled_work_bytes(
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_reverses_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_reverses_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f216(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -20311,7 +33398,7 @@ static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f119(arg, res, iw, w, mem);
+  return casadi_f216(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -20376,7 +33463,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -20397,8 +33484,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_sticks:(x[7],p[14])->(g) */
-static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_sticks:(x[7],p[16])->(g) */
+static int casadi_f217(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20409,7 +33496,7 @@ static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f120(arg, res, iw, w, mem);
+  return casadi_f217(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_alloc_mem(void) {
@@ -20495,8 +33582,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_sticks_enabled:(x[7],p[14])->(conditions[2]) */
-static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_sticks_enabled:(x[7],p[16])->(conditions[2]) */
+static int casadi_f218(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20665,7 +33752,7 @@ static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f121(arg, res, iw, w, mem);
+  return casadi_f218(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_alloc_mem(void) {
@@ -20730,7 +33817,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_enabled
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -20751,8 +33838,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_enabled_work_bytes(ca
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_sticks_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_sticks_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f219(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -20764,7 +33851,7 @@ static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f122(arg, res, iw, w, mem);
+  return casadi_f219(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -20829,7 +33916,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -20850,8 +33937,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_stops_inconsistently:(x[7],p[14])->(g) */
-static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_stops_inconsistently:(x[7],p[16])->(g) */
+static int casadi_f220(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -20862,7 +33949,7 @@ static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f123(arg, res, iw, w, mem);
+  return casadi_f220(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_alloc_mem(void) {
@@ -20948,8 +34035,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_work_by
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_stops_inconsistently_enabled:(x[7],p[14])->(conditions[2]) */
-static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_stops_inconsistently_enabled:(x[7],p[16])->(conditions[2]) */
+static int casadi_f221(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21254,7 +34341,7 @@ static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f124(arg, res, iw, w, mem);
+  return casadi_f221(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled_alloc_mem(void) {
@@ -21319,7 +34406,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -21340,8 +34427,8 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_enabled
   return 0;
 }
 
-/* dsac_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[14])->(dg_dx[1x7,1nz]) */
-static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_guard_stance_slip_pos_stops_inconsistently_jac:(x[7],p[16])->(dg_dx[1x7,1nz]) */
+static int casadi_f222(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -21353,7 +34440,7 @@ static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f125(arg, res, iw, w, mem);
+  return casadi_f222(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
@@ -21418,7 +34505,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsis
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s17;
     default: return 0;
   }
 }
@@ -21439,12 +34526,12 @@ CASADI_SYMBOL_EXPORT int dsac_guard_stance_slip_pos_stops_inconsistently_jac_wor
   return 0;
 }
 
-/* dsac_params_to_groups:(p[14])->(groups[11]) */
-static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_params_to_groups:(p[16])->(groups[13]) */
+static int casadi_f223(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4;
+  casadi_real a0, a1, a2, a3, a4, a5;
   a0=arg[0]? arg[0][1] : 0;
   a1=arg[0]? arg[0][0] : 0;
   a2=(a0/a1);
@@ -21462,32 +34549,39 @@ static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* i
   a3=arg[0]? arg[0][8] : 0;
   a3=(a3/a4);
   a2=arg[0]? arg[0][9] : 0;
-  a2=casadi_sq(a2);
-  a3=(a3/a2);
+  a5=casadi_sq(a2);
+  a3=(a3/a5);
   if (res[0]!=0) res[0][4]=a3;
   a3=arg[0]? arg[0][10] : 0;
   if (res[0]!=0) res[0][5]=a3;
   a3=arg[0]? arg[0][5] : 0;
-  a4=casadi_sq(a4);
-  a3=(a3/a4);
+  a5=casadi_sq(a4);
+  a3=(a3/a5);
   a1=(a1+a0);
   a3=(a3/a1);
   if (res[0]!=0) res[0][6]=a3;
   a3=arg[0]? arg[0][6] : 0;
-  a3=(a3/a4);
+  a3=(a3/a5);
   a3=(a3/a1);
   if (res[0]!=0) res[0][7]=a3;
   a3=arg[0]? arg[0][11] : 0;
   if (res[0]!=0) res[0][8]=a3;
   a3=arg[0]? arg[0][12] : 0;
   if (res[0]!=0) res[0][9]=a3;
-  a3=arg[0]? arg[0][13] : 0;
-  if (res[0]!=0) res[0][10]=a3;
+  a4=(1./a4);
+  a4=(a4/a2);
+  a2=arg[0]? arg[0][13] : 0;
+  a4=(a4*a2);
+  if (res[0]!=0) res[0][10]=a4;
+  a4=arg[0]? arg[0][14] : 0;
+  if (res[0]!=0) res[0][11]=a4;
+  a4=arg[0]? arg[0][15] : 0;
+  if (res[0]!=0) res[0][12]=a4;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f126(arg, res, iw, w, mem);
+  return casadi_f223(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_params_to_groups_alloc_mem(void) {
@@ -21571,8 +34665,8 @@ CASADI_SYMBOL_EXPORT int dsac_params_to_groups_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_reset_impact:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f224(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21668,7 +34762,7 @@ static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f127(arg, res, iw, w, mem);
+  return casadi_f224(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_alloc_mem(void) {
@@ -21754,8 +34848,10457 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_reset_impact_jac:(x[7],p[14])->(dxplus_dx[7x7,9nz]) */
-static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_bounces_reverse_c_neg:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f225(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][3] : 0;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=(a01*a02);
+  a04=cos(a00);
+  a05=(a03*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a11=(a00+a09);
+  a12=cos(a11);
+  a12=(a08*a12);
+  a05=(a05-a12);
+  a12=arg[1]? arg[1][2] : 0;
+  a13=(a12*a07);
+  a04=(a13*a04);
+  a05=(a05+a04);
+  a00=sin(a00);
+  a03=(a03*a00);
+  a11=sin(a11);
+  a08=(a08*a11);
+  a03=(a03-a08);
+  a13=(a13*a00);
+  a03=(a03+a13);
+  a13=(a05*a03);
+  a00=(a02+a07);
+  a08=arg[1]? arg[1][5] : 0;
+  a11=arg[1]? arg[1][6] : 0;
+  a08=(a08+a11);
+  a01=casadi_sq(a01);
+  a01=(a01*a02);
+  a08=(a08+a01);
+  a01=casadi_sq(a06);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=casadi_sq(a12);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=-2.;
+  a01=(a01*a06);
+  a01=(a01*a12);
+  a01=(a01*a07);
+  a09=cos(a09);
+  a01=(a01*a09);
+  a08=(a08+a01);
+  a08=(a00*a08);
+  a01=casadi_sq(a03);
+  a01=(a08-a01);
+  a09=(a00*a01);
+  a07=(a00*a05);
+  a12=(a05*a07);
+  a09=(a09-a12);
+  a13=(a13/a09);
+  a12=arg[1]? arg[1][11] : 0;
+  a06=1.;
+  a02=arg[1]? arg[1][12] : 0;
+  a06=(a06+a02);
+  a02=arg[0]? arg[0][3] : 0;
+  a11=arg[0]? arg[0][4] : 0;
+  a01=(a01/a09);
+  a04=(a01/a12);
+  a04=(a04-a13);
+  a04=(a11*a04);
+  a14=casadi_sq(a05);
+  a08=(a08-a14);
+  a08=(a08/a09);
+  a14=(a13/a12);
+  a14=(a08-a14);
+  a04=(a04/a14);
+  a04=(a02+a04);
+  a15=(a12*a13);
+  a15=(a01+a15);
+  a04=(a04/a15);
+  a15=(a11/a12);
+  a15=(a15/a14);
+  a04=(a04-a15);
+  a16=(a06*a04);
+  a16=(a16+a15);
+  a12=(a12*a16);
+  a14=(a11/a14);
+  a12=(a12+a14);
+  a13=(a13*a12);
+  a13=(a13-a02);
+  a01=(a01*a06);
+  a01=(a01*a04);
+  a13=(a13+a01);
+  if (res[0]!=0) res[0][3]=a13;
+  a08=(a08*a12);
+  a11=(a11-a08);
+  a05=(a03*a05);
+  a05=(a05/a09);
+  a05=(a05*a06);
+  a05=(a05*a04);
+  a11=(a11-a05);
+  if (res[0]!=0) res[0][4]=a11;
+  a11=arg[0]? arg[0][5] : 0;
+  a00=(a00*a03);
+  a00=(a00/a09);
+  a00=(a00*a12);
+  a11=(a11+a00);
+  a07=(a07/a09);
+  a07=(a07*a06);
+  a07=(a07*a04);
+  a11=(a11+a07);
+  a11=(-a11);
+  if (res[0]!=0) res[0][5]=a11;
+  a11=3.1415926535897931e+00;
+  a11=(a11+a10);
+  if (res[0]!=0) res[0][6]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f225(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_c_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f226(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][3] : 0;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=(a01*a02);
+  a04=cos(a00);
+  a05=(a03*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a11=(a00+a09);
+  a12=cos(a11);
+  a12=(a08*a12);
+  a05=(a05-a12);
+  a12=arg[1]? arg[1][2] : 0;
+  a13=(a12*a07);
+  a04=(a13*a04);
+  a05=(a05+a04);
+  a00=sin(a00);
+  a03=(a03*a00);
+  a11=sin(a11);
+  a08=(a08*a11);
+  a03=(a03-a08);
+  a13=(a13*a00);
+  a03=(a03+a13);
+  a13=(a05*a03);
+  a00=(a02+a07);
+  a08=arg[1]? arg[1][5] : 0;
+  a11=arg[1]? arg[1][6] : 0;
+  a08=(a08+a11);
+  a01=casadi_sq(a01);
+  a01=(a01*a02);
+  a08=(a08+a01);
+  a01=casadi_sq(a06);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=casadi_sq(a12);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=-2.;
+  a01=(a01*a06);
+  a01=(a01*a12);
+  a01=(a01*a07);
+  a09=cos(a09);
+  a01=(a01*a09);
+  a08=(a08+a01);
+  a08=(a00*a08);
+  a01=casadi_sq(a03);
+  a01=(a08-a01);
+  a09=(a00*a01);
+  a07=(a00*a05);
+  a12=(a05*a07);
+  a09=(a09-a12);
+  a13=(a13/a09);
+  a12=arg[1]? arg[1][11] : 0;
+  a06=1.;
+  a02=arg[1]? arg[1][12] : 0;
+  a06=(a06+a02);
+  a02=arg[0]? arg[0][3] : 0;
+  a11=arg[0]? arg[0][4] : 0;
+  a01=(a01/a09);
+  a04=(a01/a12);
+  a04=(a04-a13);
+  a04=(a11*a04);
+  a14=casadi_sq(a05);
+  a08=(a08-a14);
+  a08=(a08/a09);
+  a14=(a13/a12);
+  a14=(a08-a14);
+  a04=(a04/a14);
+  a04=(a02+a04);
+  a15=(a12*a13);
+  a15=(a01+a15);
+  a04=(a04/a15);
+  a15=(a11/a12);
+  a15=(a15/a14);
+  a04=(a04-a15);
+  a16=(a06*a04);
+  a16=(a16+a15);
+  a12=(a12*a16);
+  a14=(a11/a14);
+  a12=(a12+a14);
+  a13=(a13*a12);
+  a13=(a13-a02);
+  a01=(a01*a06);
+  a01=(a01*a04);
+  a13=(a13+a01);
+  if (res[0]!=0) res[0][3]=a13;
+  a08=(a08*a12);
+  a11=(a11-a08);
+  a05=(a03*a05);
+  a05=(a05/a09);
+  a05=(a05*a06);
+  a05=(a05*a04);
+  a11=(a11-a05);
+  if (res[0]!=0) res[0][4]=a11;
+  a11=arg[0]? arg[0][5] : 0;
+  a00=(a00*a03);
+  a00=(a00/a09);
+  a00=(a00*a12);
+  a11=(a11+a00);
+  a07=(a07/a09);
+  a07=(a07*a06);
+  a07=(a07*a04);
+  a11=(a11+a07);
+  a11=(-a11);
+  if (res[0]!=0) res[0][5]=a11;
+  a11=3.1415926535897931e+00;
+  a11=(a11+a10);
+  if (res[0]!=0) res[0][6]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f226(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f227(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][11] : 0;
+  a03=arg[1]? arg[1][12] : 0;
+  a03=(a01+a03);
+  a04=arg[0]? arg[0][3] : 0;
+  a05=arg[0]? arg[0][4] : 0;
+  a06=arg[1]? arg[1][0] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06+a07);
+  a09=arg[1]? arg[1][5] : 0;
+  a10=arg[1]? arg[1][6] : 0;
+  a09=(a09+a10);
+  a10=arg[1]? arg[1][3] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1]? arg[1][4] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1]? arg[1][2] : 0;
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-2.;
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=arg[0]? arg[0][6] : 0;
+  a16=sin(a15);
+  a16=(a14*a16);
+  a17=cos(a16);
+  a17=(a13*a17);
+  a09=(a09+a17);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0]? arg[0][2] : 0;
+  a17=sin(a06);
+  a18=(a10*a17);
+  a11=(a11*a07);
+  a19=(a06+a16);
+  a20=sin(a19);
+  a21=(a11*a20);
+  a22=(a18-a21);
+  a12=(a12*a07);
+  a17=(a12*a17);
+  a22=(a22+a17);
+  a07=casadi_sq(a22);
+  a07=(a09-a07);
+  a23=(a08*a07);
+  a06=cos(a06);
+  a10=(a10*a06);
+  a19=cos(a19);
+  a24=(a11*a19);
+  a10=(a10-a24);
+  a12=(a12*a06);
+  a10=(a10+a12);
+  a12=(a08*a10);
+  a06=(a10*a12);
+  a23=(a23-a06);
+  a07=(a07/a23);
+  a06=(a07/a02);
+  a24=(a10*a22);
+  a24=(a24/a23);
+  a06=(a06-a24);
+  a25=(a05*a06);
+  a26=casadi_sq(a10);
+  a09=(a09-a26);
+  a09=(a09/a23);
+  a27=(a24/a02);
+  a27=(a09-a27);
+  a25=(a25/a27);
+  a04=(a04+a25);
+  a28=(a02*a24);
+  a28=(a07+a28);
+  a04=(a04/a28);
+  a29=(a05/a02);
+  a29=(a29/a27);
+  a30=(a04-a29);
+  a31=(a03*a30);
+  a31=(a31+a29);
+  a31=(a02*a31);
+  a32=(a05/a27);
+  a31=(a31+a32);
+  a21=(a21-a18);
+  a21=(a21-a17);
+  a17=(a22*a21);
+  a18=(a17+a26);
+  a18=(a18/a23);
+  a33=(a24/a23);
+  a34=(a22+a22);
+  a35=(a34*a10);
+  a36=(a08*a35);
+  a37=(a12*a21);
+  a38=(a08*a21);
+  a39=(a10*a38);
+  a37=(a37+a39);
+  a36=(a36+a37);
+  a37=(a33*a36);
+  a18=(a18+a37);
+  a37=(a31*a18);
+  a39=(a07/a23);
+  a40=(a39*a36);
+  a35=(a35/a23);
+  a40=(a40-a35);
+  a35=(a40/a02);
+  a35=(a35-a18);
+  a35=(a05*a35);
+  a35=(a35/a27);
+  a25=(a25/a27);
+  a41=(a09/a23);
+  a42=(a41*a36);
+  a43=(a10+a10);
+  a21=(a43*a21);
+  a21=(a21/a23);
+  a42=(a42-a21);
+  a21=(a18/a02);
+  a21=(a42-a21);
+  a44=(a25*a21);
+  a35=(a35-a44);
+  a35=(a35/a28);
+  a04=(a04/a28);
+  a18=(a02*a18);
+  a18=(a40+a18);
+  a18=(a04*a18);
+  a35=(a35-a18);
+  a29=(a29/a27);
+  a18=(a29*a21);
+  a35=(a35+a18);
+  a44=(a03*a35);
+  a44=(a44-a18);
+  a44=(a02*a44);
+  a32=(a32/a27);
+  a21=(a32*a21);
+  a44=(a44-a21);
+  a21=(a24*a44);
+  a37=(a37+a21);
+  a40=(a03*a40);
+  a40=(a30*a40);
+  a07=(a07*a03);
+  a21=(a07*a35);
+  a40=(a40+a21);
+  a37=(a37+a40);
+  if (res[0]!=0) res[0][3]=a37;
+  a42=(a31*a42);
+  a37=(a09*a44);
+  a42=(a42+a37);
+  a26=(a26+a17);
+  a26=(a26/a23);
+  a17=(a22*a10);
+  a17=(a17/a23);
+  a37=(a17/a23);
+  a40=(a37*a36);
+  a26=(a26+a40);
+  a26=(a03*a26);
+  a26=(a30*a26);
+  a17=(a17*a03);
+  a40=(a17*a35);
+  a26=(a26+a40);
+  a42=(a42+a26);
+  a42=(-a42);
+  if (res[0]!=0) res[0][4]=a42;
+  a42=(a12/a23);
+  a26=(a08*a22);
+  a26=(a26/a23);
+  a40=(a26/a23);
+  a21=(a40*a36);
+  a21=(a42+a21);
+  a21=(a31*a21);
+  a44=(a26*a44);
+  a21=(a21+a44);
+  a38=(a38/a23);
+  a44=(a42/a23);
+  a36=(a44*a36);
+  a38=(a38+a36);
+  a38=(a03*a38);
+  a38=(a30*a38);
+  a42=(a42*a03);
+  a35=(a42*a35);
+  a38=(a38+a35);
+  a21=(a21+a38);
+  a21=(-a21);
+  if (res[0]!=0) res[0][5]=a21;
+  a21=(a03/a28);
+  a21=(a02*a21);
+  a38=(a24*a21);
+  a38=(a38+a00);
+  a35=(a07/a28);
+  a38=(a38+a35);
+  if (res[0]!=0) res[0][6]=a38;
+  a38=(a09*a21);
+  a35=(a17/a28);
+  a38=(a38+a35);
+  a38=(-a38);
+  if (res[0]!=0) res[0][7]=a38;
+  a21=(a26*a21);
+  a38=(a42/a28);
+  a21=(a21+a38);
+  a21=(-a21);
+  if (res[0]!=0) res[0][8]=a21;
+  a06=(a06/a27);
+  a06=(a06/a28);
+  a21=(1./a27);
+  a38=(a21/a02);
+  a06=(a06-a38);
+  a35=(a03*a06);
+  a35=(a35+a38);
+  a35=(a02*a35);
+  a35=(a35+a21);
+  a21=(a24*a35);
+  a38=(a07*a06);
+  a21=(a21+a38);
+  if (res[0]!=0) res[0][9]=a21;
+  a21=(a09*a35);
+  a21=(a01-a21);
+  a38=(a17*a06);
+  a21=(a21-a38);
+  if (res[0]!=0) res[0][10]=a21;
+  a35=(a26*a35);
+  a06=(a42*a06);
+  a35=(a35+a06);
+  a35=(-a35);
+  if (res[0]!=0) res[0][11]=a35;
+  if (res[0]!=0) res[0][12]=a00;
+  a15=cos(a15);
+  a14=(a14*a15);
+  a20=(a20*a14);
+  a20=(a11*a20);
+  a22=(a22*a20);
+  a19=(a19*a14);
+  a11=(a11*a19);
+  a19=(a10*a11);
+  a22=(a22-a19);
+  a22=(a22/a23);
+  a34=(a34*a11);
+  a16=sin(a16);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a34=(a34-a13);
+  a16=(a08*a34);
+  a12=(a12*a20);
+  a14=(a08*a20);
+  a10=(a10*a14);
+  a12=(a12+a10);
+  a16=(a16-a12);
+  a33=(a33*a16);
+  a33=(a22-a33);
+  a12=(a31*a33);
+  a34=(a34/a23);
+  a39=(a39*a16);
+  a34=(a34-a39);
+  a39=(a34/a02);
+  a39=(a39-a33);
+  a05=(a05*a39);
+  a05=(a05/a27);
+  a43=(a43*a20);
+  a13=(a13+a43);
+  a13=(a13/a23);
+  a41=(a41*a16);
+  a13=(a13+a41);
+  a41=(a33/a02);
+  a41=(a13+a41);
+  a25=(a25*a41);
+  a05=(a05+a25);
+  a05=(a05/a28);
+  a33=(a02*a33);
+  a33=(a34+a33);
+  a04=(a04*a33);
+  a05=(a05-a04);
+  a29=(a29*a41);
+  a05=(a05-a29);
+  a04=(a03*a05);
+  a04=(a04+a29);
+  a02=(a02*a04);
+  a32=(a32*a41);
+  a02=(a02+a32);
+  a24=(a24*a02);
+  a12=(a12+a24);
+  a34=(a03*a34);
+  a34=(a30*a34);
+  a07=(a07*a05);
+  a34=(a34+a07);
+  a12=(a12+a34);
+  if (res[0]!=0) res[0][13]=a12;
+  a09=(a09*a02);
+  a13=(a31*a13);
+  a09=(a09-a13);
+  a37=(a37*a16);
+  a22=(a22-a37);
+  a22=(a03*a22);
+  a22=(a30*a22);
+  a17=(a17*a05);
+  a22=(a22+a17);
+  a09=(a09+a22);
+  a09=(-a09);
+  if (res[0]!=0) res[0][14]=a09;
+  a26=(a26*a02);
+  a08=(a08*a11);
+  a08=(a08/a23);
+  a40=(a40*a16);
+  a08=(a08+a40);
+  a31=(a31*a08);
+  a26=(a26-a31);
+  a14=(a14/a23);
+  a44=(a44*a16);
+  a14=(a14-a44);
+  a03=(a03*a14);
+  a30=(a30*a03);
+  a42=(a42*a05);
+  a30=(a30+a42);
+  a26=(a26+a30);
+  a26=(-a26);
+  if (res[0]!=0) res[0][15]=a26;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f227(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_c_neg_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f228(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][11] : 0;
+  a03=arg[1]? arg[1][12] : 0;
+  a03=(a01+a03);
+  a04=arg[0]? arg[0][3] : 0;
+  a05=arg[0]? arg[0][4] : 0;
+  a06=arg[1]? arg[1][0] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06+a07);
+  a09=arg[1]? arg[1][5] : 0;
+  a10=arg[1]? arg[1][6] : 0;
+  a09=(a09+a10);
+  a10=arg[1]? arg[1][3] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1]? arg[1][4] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1]? arg[1][2] : 0;
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-2.;
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=arg[0]? arg[0][6] : 0;
+  a16=sin(a15);
+  a16=(a14*a16);
+  a17=cos(a16);
+  a17=(a13*a17);
+  a09=(a09+a17);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0]? arg[0][2] : 0;
+  a17=sin(a06);
+  a18=(a10*a17);
+  a11=(a11*a07);
+  a19=(a06+a16);
+  a20=sin(a19);
+  a21=(a11*a20);
+  a22=(a18-a21);
+  a12=(a12*a07);
+  a17=(a12*a17);
+  a22=(a22+a17);
+  a07=casadi_sq(a22);
+  a07=(a09-a07);
+  a23=(a08*a07);
+  a06=cos(a06);
+  a10=(a10*a06);
+  a19=cos(a19);
+  a24=(a11*a19);
+  a10=(a10-a24);
+  a12=(a12*a06);
+  a10=(a10+a12);
+  a12=(a08*a10);
+  a06=(a10*a12);
+  a23=(a23-a06);
+  a07=(a07/a23);
+  a06=(a07/a02);
+  a24=(a10*a22);
+  a24=(a24/a23);
+  a06=(a06-a24);
+  a25=(a05*a06);
+  a26=casadi_sq(a10);
+  a09=(a09-a26);
+  a09=(a09/a23);
+  a27=(a24/a02);
+  a27=(a09-a27);
+  a25=(a25/a27);
+  a04=(a04+a25);
+  a28=(a02*a24);
+  a28=(a07+a28);
+  a04=(a04/a28);
+  a29=(a05/a02);
+  a29=(a29/a27);
+  a30=(a04-a29);
+  a31=(a03*a30);
+  a31=(a31+a29);
+  a31=(a02*a31);
+  a32=(a05/a27);
+  a31=(a31+a32);
+  a21=(a21-a18);
+  a21=(a21-a17);
+  a17=(a22*a21);
+  a18=(a17+a26);
+  a18=(a18/a23);
+  a33=(a24/a23);
+  a34=(a22+a22);
+  a35=(a34*a10);
+  a36=(a08*a35);
+  a37=(a12*a21);
+  a38=(a08*a21);
+  a39=(a10*a38);
+  a37=(a37+a39);
+  a36=(a36+a37);
+  a37=(a33*a36);
+  a18=(a18+a37);
+  a37=(a31*a18);
+  a39=(a07/a23);
+  a40=(a39*a36);
+  a35=(a35/a23);
+  a40=(a40-a35);
+  a35=(a40/a02);
+  a35=(a35-a18);
+  a35=(a05*a35);
+  a35=(a35/a27);
+  a25=(a25/a27);
+  a41=(a09/a23);
+  a42=(a41*a36);
+  a43=(a10+a10);
+  a21=(a43*a21);
+  a21=(a21/a23);
+  a42=(a42-a21);
+  a21=(a18/a02);
+  a21=(a42-a21);
+  a44=(a25*a21);
+  a35=(a35-a44);
+  a35=(a35/a28);
+  a04=(a04/a28);
+  a18=(a02*a18);
+  a18=(a40+a18);
+  a18=(a04*a18);
+  a35=(a35-a18);
+  a29=(a29/a27);
+  a18=(a29*a21);
+  a35=(a35+a18);
+  a44=(a03*a35);
+  a44=(a44-a18);
+  a44=(a02*a44);
+  a32=(a32/a27);
+  a21=(a32*a21);
+  a44=(a44-a21);
+  a21=(a24*a44);
+  a37=(a37+a21);
+  a40=(a03*a40);
+  a40=(a30*a40);
+  a07=(a07*a03);
+  a21=(a07*a35);
+  a40=(a40+a21);
+  a37=(a37+a40);
+  if (res[0]!=0) res[0][3]=a37;
+  a42=(a31*a42);
+  a37=(a09*a44);
+  a42=(a42+a37);
+  a26=(a26+a17);
+  a26=(a26/a23);
+  a17=(a22*a10);
+  a17=(a17/a23);
+  a37=(a17/a23);
+  a40=(a37*a36);
+  a26=(a26+a40);
+  a26=(a03*a26);
+  a26=(a30*a26);
+  a17=(a17*a03);
+  a40=(a17*a35);
+  a26=(a26+a40);
+  a42=(a42+a26);
+  a42=(-a42);
+  if (res[0]!=0) res[0][4]=a42;
+  a42=(a12/a23);
+  a26=(a08*a22);
+  a26=(a26/a23);
+  a40=(a26/a23);
+  a21=(a40*a36);
+  a21=(a42+a21);
+  a21=(a31*a21);
+  a44=(a26*a44);
+  a21=(a21+a44);
+  a38=(a38/a23);
+  a44=(a42/a23);
+  a36=(a44*a36);
+  a38=(a38+a36);
+  a38=(a03*a38);
+  a38=(a30*a38);
+  a42=(a42*a03);
+  a35=(a42*a35);
+  a38=(a38+a35);
+  a21=(a21+a38);
+  a21=(-a21);
+  if (res[0]!=0) res[0][5]=a21;
+  a21=(a03/a28);
+  a21=(a02*a21);
+  a38=(a24*a21);
+  a38=(a38+a00);
+  a35=(a07/a28);
+  a38=(a38+a35);
+  if (res[0]!=0) res[0][6]=a38;
+  a38=(a09*a21);
+  a35=(a17/a28);
+  a38=(a38+a35);
+  a38=(-a38);
+  if (res[0]!=0) res[0][7]=a38;
+  a21=(a26*a21);
+  a38=(a42/a28);
+  a21=(a21+a38);
+  a21=(-a21);
+  if (res[0]!=0) res[0][8]=a21;
+  a06=(a06/a27);
+  a06=(a06/a28);
+  a21=(1./a27);
+  a38=(a21/a02);
+  a06=(a06-a38);
+  a35=(a03*a06);
+  a35=(a35+a38);
+  a35=(a02*a35);
+  a35=(a35+a21);
+  a21=(a24*a35);
+  a38=(a07*a06);
+  a21=(a21+a38);
+  if (res[0]!=0) res[0][9]=a21;
+  a21=(a09*a35);
+  a21=(a01-a21);
+  a38=(a17*a06);
+  a21=(a21-a38);
+  if (res[0]!=0) res[0][10]=a21;
+  a35=(a26*a35);
+  a06=(a42*a06);
+  a35=(a35+a06);
+  a35=(-a35);
+  if (res[0]!=0) res[0][11]=a35;
+  if (res[0]!=0) res[0][12]=a00;
+  a15=cos(a15);
+  a14=(a14*a15);
+  a20=(a20*a14);
+  a20=(a11*a20);
+  a22=(a22*a20);
+  a19=(a19*a14);
+  a11=(a11*a19);
+  a19=(a10*a11);
+  a22=(a22-a19);
+  a22=(a22/a23);
+  a34=(a34*a11);
+  a16=sin(a16);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a34=(a34-a13);
+  a16=(a08*a34);
+  a12=(a12*a20);
+  a14=(a08*a20);
+  a10=(a10*a14);
+  a12=(a12+a10);
+  a16=(a16-a12);
+  a33=(a33*a16);
+  a33=(a22-a33);
+  a12=(a31*a33);
+  a34=(a34/a23);
+  a39=(a39*a16);
+  a34=(a34-a39);
+  a39=(a34/a02);
+  a39=(a39-a33);
+  a05=(a05*a39);
+  a05=(a05/a27);
+  a43=(a43*a20);
+  a13=(a13+a43);
+  a13=(a13/a23);
+  a41=(a41*a16);
+  a13=(a13+a41);
+  a41=(a33/a02);
+  a41=(a13+a41);
+  a25=(a25*a41);
+  a05=(a05+a25);
+  a05=(a05/a28);
+  a33=(a02*a33);
+  a33=(a34+a33);
+  a04=(a04*a33);
+  a05=(a05-a04);
+  a29=(a29*a41);
+  a05=(a05-a29);
+  a04=(a03*a05);
+  a04=(a04+a29);
+  a02=(a02*a04);
+  a32=(a32*a41);
+  a02=(a02+a32);
+  a24=(a24*a02);
+  a12=(a12+a24);
+  a34=(a03*a34);
+  a34=(a30*a34);
+  a07=(a07*a05);
+  a34=(a34+a07);
+  a12=(a12+a34);
+  if (res[0]!=0) res[0][13]=a12;
+  a09=(a09*a02);
+  a13=(a31*a13);
+  a09=(a09-a13);
+  a37=(a37*a16);
+  a22=(a22-a37);
+  a22=(a03*a22);
+  a22=(a30*a22);
+  a17=(a17*a05);
+  a22=(a22+a17);
+  a09=(a09+a22);
+  a09=(-a09);
+  if (res[0]!=0) res[0][14]=a09;
+  a26=(a26*a02);
+  a08=(a08*a11);
+  a08=(a08/a23);
+  a40=(a40*a16);
+  a08=(a08+a40);
+  a31=(a31*a08);
+  a26=(a26-a31);
+  a14=(a14/a23);
+  a44=(a44*a16);
+  a14=(a14-a44);
+  a03=(a03*a14);
+  a30=(a30*a03);
+  a42=(a42*a05);
+  a30=(a30+a42);
+  a26=(a26+a30);
+  a26=(-a26);
+  if (res[0]!=0) res[0][15]=a26;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f228(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_c_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_c_pos:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f229(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a11=cos(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=sin(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a09=(a00+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a08=(a08-a11);
+  a07=(a07*a02);
+  a01=(a07*a01);
+  a08=(a08+a01);
+  a01=casadi_sq(a08);
+  a01=(a04-a01);
+  a02=(a03*a01);
+  a00=cos(a00);
+  a05=(a05*a00);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a02=(a02-a00);
+  a01=(a01/a02);
+  a00=1.;
+  a06=arg[1]? arg[1][12] : 0;
+  a00=(a00+a06);
+  a06=(a01*a00);
+  a09=arg[0]? arg[0][4] : 0;
+  a11=arg[1]? arg[1][11] : 0;
+  a12=(a09/a11);
+  a13=casadi_sq(a05);
+  a04=(a04-a13);
+  a04=(a04/a02);
+  a13=(a05*a08);
+  a13=(a13/a02);
+  a14=(a13/a11);
+  a14=(a04+a14);
+  a12=(a12/a14);
+  a15=(a01/a11);
+  a15=(a13+a15);
+  a15=(a09*a15);
+  a15=(a15/a14);
+  a16=arg[0]? arg[0][3] : 0;
+  a15=(a15-a16);
+  a17=(a11*a13);
+  a01=(a01-a17);
+  a15=(a15/a01);
+  a15=(a12-a15);
+  a06=(a06*a15);
+  a01=(a00*a15);
+  a01=(a01-a12);
+  a11=(a11*a01);
+  a14=(a09/a14);
+  a11=(a11-a14);
+  a13=(a13*a11);
+  a16=(a16+a13);
+  a06=(a06-a16);
+  if (res[0]!=0) res[0][3]=a06;
+  a04=(a04*a11);
+  a09=(a09+a04);
+  a05=(a08*a05);
+  a05=(a05/a02);
+  a05=(a05*a00);
+  a05=(a05*a15);
+  a09=(a09-a05);
+  if (res[0]!=0) res[0][4]=a09;
+  a03=(a03*a08);
+  a03=(a03/a02);
+  a03=(a03*a11);
+  a11=arg[0]? arg[0][5] : 0;
+  a03=(a03-a11);
+  a07=(a07/a02);
+  a07=(a07*a00);
+  a07=(a07*a15);
+  a03=(a03-a07);
+  if (res[0]!=0) res[0][5]=a03;
+  a03=3.1415926535897931e+00;
+  a03=(a03+a10);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f229(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_c_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f230(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a11=cos(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=sin(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a09=(a00+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a08=(a08-a11);
+  a07=(a07*a02);
+  a01=(a07*a01);
+  a08=(a08+a01);
+  a01=casadi_sq(a08);
+  a01=(a04-a01);
+  a02=(a03*a01);
+  a00=cos(a00);
+  a05=(a05*a00);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a02=(a02-a00);
+  a01=(a01/a02);
+  a00=1.;
+  a06=arg[1]? arg[1][12] : 0;
+  a00=(a00+a06);
+  a06=(a01*a00);
+  a09=arg[0]? arg[0][4] : 0;
+  a11=arg[1]? arg[1][11] : 0;
+  a12=(a09/a11);
+  a13=casadi_sq(a05);
+  a04=(a04-a13);
+  a04=(a04/a02);
+  a13=(a05*a08);
+  a13=(a13/a02);
+  a14=(a13/a11);
+  a14=(a04+a14);
+  a12=(a12/a14);
+  a15=(a01/a11);
+  a15=(a13+a15);
+  a15=(a09*a15);
+  a15=(a15/a14);
+  a16=arg[0]? arg[0][3] : 0;
+  a15=(a15-a16);
+  a17=(a11*a13);
+  a01=(a01-a17);
+  a15=(a15/a01);
+  a15=(a12-a15);
+  a06=(a06*a15);
+  a01=(a00*a15);
+  a01=(a01-a12);
+  a11=(a11*a01);
+  a14=(a09/a14);
+  a11=(a11-a14);
+  a13=(a13*a11);
+  a16=(a16+a13);
+  a06=(a06-a16);
+  if (res[0]!=0) res[0][3]=a06;
+  a04=(a04*a11);
+  a09=(a09+a04);
+  a05=(a08*a05);
+  a05=(a05/a02);
+  a05=(a05*a00);
+  a05=(a05*a15);
+  a09=(a09-a05);
+  if (res[0]!=0) res[0][4]=a09;
+  a03=(a03*a08);
+  a03=(a03/a02);
+  a03=(a03*a11);
+  a11=arg[0]? arg[0][5] : 0;
+  a03=(a03-a11);
+  a07=(a07/a02);
+  a07=(a07*a00);
+  a07=(a07*a15);
+  a03=(a03-a07);
+  if (res[0]!=0) res[0][5]=a03;
+  a03=3.1415926535897931e+00;
+  a03=(a03+a10);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f230(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f231(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=arg[1]? arg[1][11] : 0;
+  a04=(a02/a03);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=arg[1]? arg[1][1] : 0;
+  a07=(a05+a06);
+  a08=arg[1]? arg[1][5] : 0;
+  a09=arg[1]? arg[1][6] : 0;
+  a08=(a08+a09);
+  a09=arg[1]? arg[1][3] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a08=(a08+a10);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a08=(a08+a11);
+  a11=arg[1]? arg[1][2] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a06);
+  a08=(a08+a12);
+  a12=-2.;
+  a12=(a12*a10);
+  a12=(a12*a11);
+  a12=(a12*a06);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a15=(a13*a15);
+  a16=cos(a15);
+  a16=(a12*a16);
+  a08=(a08+a16);
+  a08=(a07*a08);
+  a09=(a09*a05);
+  a05=arg[0]? arg[0][2] : 0;
+  a16=cos(a05);
+  a17=(a09*a16);
+  a10=(a10*a06);
+  a18=(a05+a15);
+  a19=cos(a18);
+  a20=(a10*a19);
+  a17=(a17-a20);
+  a11=(a11*a06);
+  a16=(a11*a16);
+  a17=(a17+a16);
+  a16=casadi_sq(a17);
+  a06=(a08-a16);
+  a05=sin(a05);
+  a09=(a09*a05);
+  a18=sin(a18);
+  a20=(a10*a18);
+  a21=(a09-a20);
+  a11=(a11*a05);
+  a21=(a21+a11);
+  a05=casadi_sq(a21);
+  a08=(a08-a05);
+  a05=(a07*a08);
+  a22=(a07*a17);
+  a23=(a17*a22);
+  a05=(a05-a23);
+  a06=(a06/a05);
+  a23=(a17*a21);
+  a23=(a23/a05);
+  a24=(a23/a03);
+  a24=(a06+a24);
+  a04=(a04/a24);
+  a08=(a08/a05);
+  a25=(a08/a03);
+  a25=(a23+a25);
+  a26=(a02*a25);
+  a26=(a26/a24);
+  a27=arg[0]? arg[0][3] : 0;
+  a27=(a26-a27);
+  a28=(a03*a23);
+  a28=(a08-a28);
+  a27=(a27/a28);
+  a29=(a04-a27);
+  a30=arg[1]? arg[1][12] : 0;
+  a30=(a01+a30);
+  a31=(a08/a05);
+  a32=(a21+a21);
+  a33=(a32*a17);
+  a34=(a07*a33);
+  a20=(a20-a09);
+  a20=(a20-a11);
+  a11=(a22*a20);
+  a09=(a07*a20);
+  a35=(a17*a09);
+  a11=(a11+a35);
+  a34=(a34+a11);
+  a11=(a31*a34);
+  a33=(a33/a05);
+  a11=(a11-a33);
+  a33=(a30*a11);
+  a33=(a29*a33);
+  a08=(a08*a30);
+  a35=(a04/a24);
+  a36=(a06/a05);
+  a37=(a36*a34);
+  a38=(a17+a17);
+  a39=(a38*a20);
+  a39=(a39/a05);
+  a37=(a37-a39);
+  a20=(a21*a20);
+  a39=(a20+a16);
+  a39=(a39/a05);
+  a40=(a23/a05);
+  a41=(a40*a34);
+  a39=(a39+a41);
+  a41=(a39/a03);
+  a41=(a37+a41);
+  a42=(a35*a41);
+  a43=(a11/a03);
+  a43=(a39+a43);
+  a43=(a02*a43);
+  a43=(a43/a24);
+  a26=(a26/a24);
+  a44=(a26*a41);
+  a43=(a43-a44);
+  a43=(a43/a28);
+  a27=(a27/a28);
+  a44=(a03*a39);
+  a11=(a11-a44);
+  a11=(a27*a11);
+  a43=(a43-a11);
+  a43=(a42+a43);
+  a11=(a08*a43);
+  a33=(a33-a11);
+  a11=(a30*a29);
+  a11=(a11-a04);
+  a11=(a03*a11);
+  a04=(a02/a24);
+  a11=(a11-a04);
+  a39=(a11*a39);
+  a44=(a30*a43);
+  a42=(a42-a44);
+  a42=(a03*a42);
+  a04=(a04/a24);
+  a41=(a04*a41);
+  a42=(a42+a41);
+  a41=(a23*a42);
+  a39=(a39+a41);
+  a33=(a33-a39);
+  if (res[0]!=0) res[0][3]=a33;
+  a37=(a11*a37);
+  a33=(a06*a42);
+  a37=(a37+a33);
+  a16=(a16+a20);
+  a16=(a16/a05);
+  a20=(a21*a17);
+  a20=(a20/a05);
+  a33=(a20/a05);
+  a39=(a33*a34);
+  a16=(a16+a39);
+  a16=(a30*a16);
+  a16=(a29*a16);
+  a20=(a20*a30);
+  a39=(a20*a43);
+  a16=(a16-a39);
+  a37=(a37-a16);
+  if (res[0]!=0) res[0][4]=a37;
+  a37=(a22/a05);
+  a16=(a07*a21);
+  a16=(a16/a05);
+  a39=(a16/a05);
+  a41=(a39*a34);
+  a41=(a37+a41);
+  a41=(a11*a41);
+  a42=(a16*a42);
+  a41=(a41+a42);
+  a09=(a09/a05);
+  a42=(a37/a05);
+  a34=(a42*a34);
+  a09=(a09+a34);
+  a09=(a30*a09);
+  a09=(a29*a09);
+  a37=(a37*a30);
+  a43=(a37*a43);
+  a09=(a09-a43);
+  a41=(a41-a09);
+  if (res[0]!=0) res[0][5]=a41;
+  a41=(a08/a28);
+  a09=(a30/a28);
+  a09=(a03*a09);
+  a43=(a23*a09);
+  a43=(a01+a43);
+  a41=(a41-a43);
+  if (res[0]!=0) res[0][6]=a41;
+  a41=(a06*a09);
+  a43=(a20/a28);
+  a41=(a41-a43);
+  if (res[0]!=0) res[0][7]=a41;
+  a09=(a16*a09);
+  a41=(a37/a28);
+  a09=(a09-a41);
+  if (res[0]!=0) res[0][8]=a09;
+  a09=(1./a24);
+  a41=(a09/a03);
+  a25=(a25/a24);
+  a25=(a25/a28);
+  a25=(a41-a25);
+  a43=(a08*a25);
+  a34=(a30*a25);
+  a34=(a34-a41);
+  a34=(a03*a34);
+  a34=(a34-a09);
+  a09=(a23*a34);
+  a43=(a43-a09);
+  if (res[0]!=0) res[0][9]=a43;
+  a43=(a06*a34);
+  a43=(a01+a43);
+  a09=(a20*a25);
+  a43=(a43-a09);
+  if (res[0]!=0) res[0][10]=a43;
+  a34=(a16*a34);
+  a25=(a37*a25);
+  a34=(a34-a25);
+  if (res[0]!=0) res[0][11]=a34;
+  if (res[0]!=0) res[0][12]=a00;
+  a14=cos(a14);
+  a13=(a13*a14);
+  a19=(a19*a13);
+  a19=(a10*a19);
+  a32=(a32*a19);
+  a15=sin(a15);
+  a15=(a15*a13);
+  a12=(a12*a15);
+  a12=(a07*a12);
+  a32=(a32-a12);
+  a15=(a32/a05);
+  a32=(a07*a32);
+  a18=(a18*a13);
+  a10=(a10*a18);
+  a22=(a22*a10);
+  a18=(a07*a10);
+  a13=(a17*a18);
+  a22=(a22+a13);
+  a32=(a32-a22);
+  a31=(a31*a32);
+  a15=(a15-a31);
+  a31=(a30*a15);
+  a31=(a29*a31);
+  a21=(a21*a10);
+  a17=(a17*a19);
+  a21=(a21-a17);
+  a21=(a21/a05);
+  a40=(a40*a32);
+  a40=(a21-a40);
+  a17=(a40/a03);
+  a38=(a38*a10);
+  a12=(a12+a38);
+  a12=(a12/a05);
+  a36=(a36*a32);
+  a12=(a12+a36);
+  a17=(a17-a12);
+  a35=(a35*a17);
+  a36=(a15/a03);
+  a36=(a40+a36);
+  a02=(a02*a36);
+  a02=(a02/a24);
+  a26=(a26*a17);
+  a02=(a02-a26);
+  a02=(a02/a28);
+  a28=(a03*a40);
+  a15=(a15-a28);
+  a27=(a27*a15);
+  a02=(a02-a27);
+  a02=(a35+a02);
+  a08=(a08*a02);
+  a31=(a31-a08);
+  a40=(a11*a40);
+  a08=(a30*a02);
+  a35=(a35-a08);
+  a03=(a03*a35);
+  a04=(a04*a17);
+  a03=(a03+a04);
+  a23=(a23*a03);
+  a40=(a40+a23);
+  a31=(a31-a40);
+  if (res[0]!=0) res[0][13]=a31;
+  a06=(a06*a03);
+  a12=(a11*a12);
+  a06=(a06-a12);
+  a33=(a33*a32);
+  a21=(a21-a33);
+  a21=(a30*a21);
+  a21=(a29*a21);
+  a20=(a20*a02);
+  a21=(a21-a20);
+  a06=(a06-a21);
+  if (res[0]!=0) res[0][14]=a06;
+  a16=(a16*a03);
+  a07=(a07*a19);
+  a07=(a07/a05);
+  a39=(a39*a32);
+  a07=(a07+a39);
+  a11=(a11*a07);
+  a16=(a16-a11);
+  a18=(a18/a05);
+  a42=(a42*a32);
+  a18=(a18-a42);
+  a30=(a30*a18);
+  a29=(a29*a30);
+  a37=(a37*a02);
+  a29=(a29-a37);
+  a16=(a16-a29);
+  if (res[0]!=0) res[0][15]=a16;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f231(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_c_pos_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f232(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=arg[1]? arg[1][11] : 0;
+  a04=(a02/a03);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=arg[1]? arg[1][1] : 0;
+  a07=(a05+a06);
+  a08=arg[1]? arg[1][5] : 0;
+  a09=arg[1]? arg[1][6] : 0;
+  a08=(a08+a09);
+  a09=arg[1]? arg[1][3] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a08=(a08+a10);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a08=(a08+a11);
+  a11=arg[1]? arg[1][2] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a06);
+  a08=(a08+a12);
+  a12=-2.;
+  a12=(a12*a10);
+  a12=(a12*a11);
+  a12=(a12*a06);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a15=(a13*a15);
+  a16=cos(a15);
+  a16=(a12*a16);
+  a08=(a08+a16);
+  a08=(a07*a08);
+  a09=(a09*a05);
+  a05=arg[0]? arg[0][2] : 0;
+  a16=cos(a05);
+  a17=(a09*a16);
+  a10=(a10*a06);
+  a18=(a05+a15);
+  a19=cos(a18);
+  a20=(a10*a19);
+  a17=(a17-a20);
+  a11=(a11*a06);
+  a16=(a11*a16);
+  a17=(a17+a16);
+  a16=casadi_sq(a17);
+  a06=(a08-a16);
+  a05=sin(a05);
+  a09=(a09*a05);
+  a18=sin(a18);
+  a20=(a10*a18);
+  a21=(a09-a20);
+  a11=(a11*a05);
+  a21=(a21+a11);
+  a05=casadi_sq(a21);
+  a08=(a08-a05);
+  a05=(a07*a08);
+  a22=(a07*a17);
+  a23=(a17*a22);
+  a05=(a05-a23);
+  a06=(a06/a05);
+  a23=(a17*a21);
+  a23=(a23/a05);
+  a24=(a23/a03);
+  a24=(a06+a24);
+  a04=(a04/a24);
+  a08=(a08/a05);
+  a25=(a08/a03);
+  a25=(a23+a25);
+  a26=(a02*a25);
+  a26=(a26/a24);
+  a27=arg[0]? arg[0][3] : 0;
+  a27=(a26-a27);
+  a28=(a03*a23);
+  a28=(a08-a28);
+  a27=(a27/a28);
+  a29=(a04-a27);
+  a30=arg[1]? arg[1][12] : 0;
+  a30=(a01+a30);
+  a31=(a08/a05);
+  a32=(a21+a21);
+  a33=(a32*a17);
+  a34=(a07*a33);
+  a20=(a20-a09);
+  a20=(a20-a11);
+  a11=(a22*a20);
+  a09=(a07*a20);
+  a35=(a17*a09);
+  a11=(a11+a35);
+  a34=(a34+a11);
+  a11=(a31*a34);
+  a33=(a33/a05);
+  a11=(a11-a33);
+  a33=(a30*a11);
+  a33=(a29*a33);
+  a08=(a08*a30);
+  a35=(a04/a24);
+  a36=(a06/a05);
+  a37=(a36*a34);
+  a38=(a17+a17);
+  a39=(a38*a20);
+  a39=(a39/a05);
+  a37=(a37-a39);
+  a20=(a21*a20);
+  a39=(a20+a16);
+  a39=(a39/a05);
+  a40=(a23/a05);
+  a41=(a40*a34);
+  a39=(a39+a41);
+  a41=(a39/a03);
+  a41=(a37+a41);
+  a42=(a35*a41);
+  a43=(a11/a03);
+  a43=(a39+a43);
+  a43=(a02*a43);
+  a43=(a43/a24);
+  a26=(a26/a24);
+  a44=(a26*a41);
+  a43=(a43-a44);
+  a43=(a43/a28);
+  a27=(a27/a28);
+  a44=(a03*a39);
+  a11=(a11-a44);
+  a11=(a27*a11);
+  a43=(a43-a11);
+  a43=(a42+a43);
+  a11=(a08*a43);
+  a33=(a33-a11);
+  a11=(a30*a29);
+  a11=(a11-a04);
+  a11=(a03*a11);
+  a04=(a02/a24);
+  a11=(a11-a04);
+  a39=(a11*a39);
+  a44=(a30*a43);
+  a42=(a42-a44);
+  a42=(a03*a42);
+  a04=(a04/a24);
+  a41=(a04*a41);
+  a42=(a42+a41);
+  a41=(a23*a42);
+  a39=(a39+a41);
+  a33=(a33-a39);
+  if (res[0]!=0) res[0][3]=a33;
+  a37=(a11*a37);
+  a33=(a06*a42);
+  a37=(a37+a33);
+  a16=(a16+a20);
+  a16=(a16/a05);
+  a20=(a21*a17);
+  a20=(a20/a05);
+  a33=(a20/a05);
+  a39=(a33*a34);
+  a16=(a16+a39);
+  a16=(a30*a16);
+  a16=(a29*a16);
+  a20=(a20*a30);
+  a39=(a20*a43);
+  a16=(a16-a39);
+  a37=(a37-a16);
+  if (res[0]!=0) res[0][4]=a37;
+  a37=(a22/a05);
+  a16=(a07*a21);
+  a16=(a16/a05);
+  a39=(a16/a05);
+  a41=(a39*a34);
+  a41=(a37+a41);
+  a41=(a11*a41);
+  a42=(a16*a42);
+  a41=(a41+a42);
+  a09=(a09/a05);
+  a42=(a37/a05);
+  a34=(a42*a34);
+  a09=(a09+a34);
+  a09=(a30*a09);
+  a09=(a29*a09);
+  a37=(a37*a30);
+  a43=(a37*a43);
+  a09=(a09-a43);
+  a41=(a41-a09);
+  if (res[0]!=0) res[0][5]=a41;
+  a41=(a08/a28);
+  a09=(a30/a28);
+  a09=(a03*a09);
+  a43=(a23*a09);
+  a43=(a01+a43);
+  a41=(a41-a43);
+  if (res[0]!=0) res[0][6]=a41;
+  a41=(a06*a09);
+  a43=(a20/a28);
+  a41=(a41-a43);
+  if (res[0]!=0) res[0][7]=a41;
+  a09=(a16*a09);
+  a41=(a37/a28);
+  a09=(a09-a41);
+  if (res[0]!=0) res[0][8]=a09;
+  a09=(1./a24);
+  a41=(a09/a03);
+  a25=(a25/a24);
+  a25=(a25/a28);
+  a25=(a41-a25);
+  a43=(a08*a25);
+  a34=(a30*a25);
+  a34=(a34-a41);
+  a34=(a03*a34);
+  a34=(a34-a09);
+  a09=(a23*a34);
+  a43=(a43-a09);
+  if (res[0]!=0) res[0][9]=a43;
+  a43=(a06*a34);
+  a43=(a01+a43);
+  a09=(a20*a25);
+  a43=(a43-a09);
+  if (res[0]!=0) res[0][10]=a43;
+  a34=(a16*a34);
+  a25=(a37*a25);
+  a34=(a34-a25);
+  if (res[0]!=0) res[0][11]=a34;
+  if (res[0]!=0) res[0][12]=a00;
+  a14=cos(a14);
+  a13=(a13*a14);
+  a19=(a19*a13);
+  a19=(a10*a19);
+  a32=(a32*a19);
+  a15=sin(a15);
+  a15=(a15*a13);
+  a12=(a12*a15);
+  a12=(a07*a12);
+  a32=(a32-a12);
+  a15=(a32/a05);
+  a32=(a07*a32);
+  a18=(a18*a13);
+  a10=(a10*a18);
+  a22=(a22*a10);
+  a18=(a07*a10);
+  a13=(a17*a18);
+  a22=(a22+a13);
+  a32=(a32-a22);
+  a31=(a31*a32);
+  a15=(a15-a31);
+  a31=(a30*a15);
+  a31=(a29*a31);
+  a21=(a21*a10);
+  a17=(a17*a19);
+  a21=(a21-a17);
+  a21=(a21/a05);
+  a40=(a40*a32);
+  a40=(a21-a40);
+  a17=(a40/a03);
+  a38=(a38*a10);
+  a12=(a12+a38);
+  a12=(a12/a05);
+  a36=(a36*a32);
+  a12=(a12+a36);
+  a17=(a17-a12);
+  a35=(a35*a17);
+  a36=(a15/a03);
+  a36=(a40+a36);
+  a02=(a02*a36);
+  a02=(a02/a24);
+  a26=(a26*a17);
+  a02=(a02-a26);
+  a02=(a02/a28);
+  a28=(a03*a40);
+  a15=(a15-a28);
+  a27=(a27*a15);
+  a02=(a02-a27);
+  a02=(a35+a02);
+  a08=(a08*a02);
+  a31=(a31-a08);
+  a40=(a11*a40);
+  a08=(a30*a02);
+  a35=(a35-a08);
+  a03=(a03*a35);
+  a04=(a04*a17);
+  a03=(a03+a04);
+  a23=(a23*a03);
+  a40=(a40+a23);
+  a31=(a31-a40);
+  if (res[0]!=0) res[0][13]=a31;
+  a06=(a06*a03);
+  a12=(a11*a12);
+  a06=(a06-a12);
+  a33=(a33*a32);
+  a21=(a21-a33);
+  a21=(a30*a21);
+  a21=(a29*a21);
+  a20=(a20*a02);
+  a21=(a21-a20);
+  a06=(a06-a21);
+  if (res[0]!=0) res[0][14]=a06;
+  a16=(a16*a03);
+  a07=(a07*a19);
+  a07=(a07/a05);
+  a39=(a39*a32);
+  a07=(a07+a39);
+  a11=(a11*a07);
+  a16=(a16-a11);
+  a18=(a18/a05);
+  a42=(a42*a32);
+  a18=(a18-a42);
+  a30=(a30*a18);
+  a29=(a29*a30);
+  a37=(a37*a02);
+  a29=(a29-a37);
+  a16=(a16-a29);
+  if (res[0]!=0) res[0][15]=a16;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f232(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_c_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_c_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_c_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_c_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_r_neg:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f233(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][3] : 0;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=(a01*a02);
+  a04=cos(a00);
+  a05=(a03*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a11=(a00+a09);
+  a12=cos(a11);
+  a12=(a08*a12);
+  a05=(a05-a12);
+  a12=arg[1]? arg[1][2] : 0;
+  a13=(a12*a07);
+  a04=(a13*a04);
+  a05=(a05+a04);
+  a00=sin(a00);
+  a03=(a03*a00);
+  a11=sin(a11);
+  a08=(a08*a11);
+  a03=(a03-a08);
+  a13=(a13*a00);
+  a03=(a03+a13);
+  a13=(a05*a03);
+  a00=(a02+a07);
+  a08=arg[1]? arg[1][5] : 0;
+  a11=arg[1]? arg[1][6] : 0;
+  a08=(a08+a11);
+  a01=casadi_sq(a01);
+  a01=(a01*a02);
+  a08=(a08+a01);
+  a01=casadi_sq(a06);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=casadi_sq(a12);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=-2.;
+  a01=(a01*a06);
+  a01=(a01*a12);
+  a01=(a01*a07);
+  a09=cos(a09);
+  a01=(a01*a09);
+  a08=(a08+a01);
+  a08=(a00*a08);
+  a01=casadi_sq(a03);
+  a01=(a08-a01);
+  a09=(a00*a01);
+  a07=(a00*a05);
+  a12=(a05*a07);
+  a09=(a09-a12);
+  a13=(a13/a09);
+  a12=arg[1]? arg[1][11] : 0;
+  a06=arg[0]? arg[0][4] : 0;
+  a02=(a06/a12);
+  a11=casadi_sq(a05);
+  a08=(a08-a11);
+  a08=(a08/a09);
+  a11=(a13/a12);
+  a11=(a08-a11);
+  a02=(a02/a11);
+  a04=arg[0]? arg[0][3] : 0;
+  a14=(a04/a12);
+  a15=1.;
+  a16=arg[1]? arg[1][12] : 0;
+  a15=(a15+a16);
+  a16=(a14*a15);
+  a01=(a01/a09);
+  a17=(a01/a12);
+  a17=(a17-a13);
+  a16=(a16/a17);
+  a02=(a02+a16);
+  a02=(a12*a02);
+  a11=(a06/a11);
+  a02=(a02+a11);
+  a13=(a13*a02);
+  a13=(a13-a04);
+  a01=(a14*a01);
+  a01=(a01*a15);
+  a01=(a01/a17);
+  a13=(a13+a01);
+  if (res[0]!=0) res[0][3]=a13;
+  a08=(a08*a02);
+  a06=(a06-a08);
+  a05=(a03*a05);
+  a05=(a05/a09);
+  a14=(a14*a05);
+  a14=(a14*a15);
+  a14=(a14/a17);
+  a06=(a06-a14);
+  if (res[0]!=0) res[0][4]=a06;
+  a06=arg[0]? arg[0][5] : 0;
+  a00=(a00*a03);
+  a00=(a00/a09);
+  a00=(a00*a02);
+  a06=(a06+a00);
+  a07=(a07/a09);
+  a07=(a07/a12);
+  a07=(a07*a04);
+  a07=(a07*a15);
+  a07=(a07/a17);
+  a06=(a06+a07);
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=3.1415926535897931e+00;
+  a06=(a06+a10);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f233(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_r_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f234(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][3] : 0;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=(a01*a02);
+  a04=cos(a00);
+  a05=(a03*a04);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a11=(a00+a09);
+  a12=cos(a11);
+  a12=(a08*a12);
+  a05=(a05-a12);
+  a12=arg[1]? arg[1][2] : 0;
+  a13=(a12*a07);
+  a04=(a13*a04);
+  a05=(a05+a04);
+  a00=sin(a00);
+  a03=(a03*a00);
+  a11=sin(a11);
+  a08=(a08*a11);
+  a03=(a03-a08);
+  a13=(a13*a00);
+  a03=(a03+a13);
+  a13=(a05*a03);
+  a00=(a02+a07);
+  a08=arg[1]? arg[1][5] : 0;
+  a11=arg[1]? arg[1][6] : 0;
+  a08=(a08+a11);
+  a01=casadi_sq(a01);
+  a01=(a01*a02);
+  a08=(a08+a01);
+  a01=casadi_sq(a06);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=casadi_sq(a12);
+  a01=(a01*a07);
+  a08=(a08+a01);
+  a01=-2.;
+  a01=(a01*a06);
+  a01=(a01*a12);
+  a01=(a01*a07);
+  a09=cos(a09);
+  a01=(a01*a09);
+  a08=(a08+a01);
+  a08=(a00*a08);
+  a01=casadi_sq(a03);
+  a01=(a08-a01);
+  a09=(a00*a01);
+  a07=(a00*a05);
+  a12=(a05*a07);
+  a09=(a09-a12);
+  a13=(a13/a09);
+  a12=arg[1]? arg[1][11] : 0;
+  a06=arg[0]? arg[0][4] : 0;
+  a02=(a06/a12);
+  a11=casadi_sq(a05);
+  a08=(a08-a11);
+  a08=(a08/a09);
+  a11=(a13/a12);
+  a11=(a08-a11);
+  a02=(a02/a11);
+  a04=arg[0]? arg[0][3] : 0;
+  a14=(a04/a12);
+  a15=1.;
+  a16=arg[1]? arg[1][12] : 0;
+  a15=(a15+a16);
+  a16=(a14*a15);
+  a01=(a01/a09);
+  a17=(a01/a12);
+  a17=(a17-a13);
+  a16=(a16/a17);
+  a02=(a02+a16);
+  a02=(a12*a02);
+  a11=(a06/a11);
+  a02=(a02+a11);
+  a13=(a13*a02);
+  a13=(a13-a04);
+  a01=(a14*a01);
+  a01=(a01*a15);
+  a01=(a01/a17);
+  a13=(a13+a01);
+  if (res[0]!=0) res[0][3]=a13;
+  a08=(a08*a02);
+  a06=(a06-a08);
+  a05=(a03*a05);
+  a05=(a05/a09);
+  a14=(a14*a05);
+  a14=(a14*a15);
+  a14=(a14/a17);
+  a06=(a06-a14);
+  if (res[0]!=0) res[0][4]=a06;
+  a06=arg[0]? arg[0][5] : 0;
+  a00=(a00*a03);
+  a00=(a00/a09);
+  a00=(a00*a02);
+  a06=(a06+a00);
+  a07=(a07/a09);
+  a07=(a07/a12);
+  a07=(a07*a04);
+  a07=(a07*a15);
+  a07=(a07/a17);
+  a06=(a06+a07);
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=3.1415926535897931e+00;
+  a06=(a06+a10);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f234(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f235(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][11] : 0;
+  a03=arg[0]? arg[0][4] : 0;
+  a04=(a03/a02);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=arg[1]? arg[1][1] : 0;
+  a07=(a05+a06);
+  a08=arg[1]? arg[1][5] : 0;
+  a09=arg[1]? arg[1][6] : 0;
+  a08=(a08+a09);
+  a09=arg[1]? arg[1][3] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a08=(a08+a10);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a08=(a08+a11);
+  a11=arg[1]? arg[1][2] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a06);
+  a08=(a08+a12);
+  a12=-2.;
+  a12=(a12*a10);
+  a12=(a12*a11);
+  a12=(a12*a06);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a15=(a13*a15);
+  a16=cos(a15);
+  a16=(a12*a16);
+  a08=(a08+a16);
+  a08=(a07*a08);
+  a09=(a09*a05);
+  a05=arg[0]? arg[0][2] : 0;
+  a16=cos(a05);
+  a17=(a09*a16);
+  a10=(a10*a06);
+  a18=(a05+a15);
+  a19=cos(a18);
+  a20=(a10*a19);
+  a17=(a17-a20);
+  a11=(a11*a06);
+  a16=(a11*a16);
+  a17=(a17+a16);
+  a16=casadi_sq(a17);
+  a06=(a08-a16);
+  a05=sin(a05);
+  a09=(a09*a05);
+  a18=sin(a18);
+  a20=(a10*a18);
+  a21=(a09-a20);
+  a11=(a11*a05);
+  a21=(a21+a11);
+  a05=casadi_sq(a21);
+  a08=(a08-a05);
+  a05=(a07*a08);
+  a22=(a07*a17);
+  a23=(a17*a22);
+  a05=(a05-a23);
+  a06=(a06/a05);
+  a23=(a17*a21);
+  a23=(a23/a05);
+  a24=(a23/a02);
+  a24=(a06-a24);
+  a04=(a04/a24);
+  a25=arg[0]? arg[0][3] : 0;
+  a26=(a25/a02);
+  a27=arg[1]? arg[1][12] : 0;
+  a27=(a01+a27);
+  a28=(a26*a27);
+  a08=(a08/a05);
+  a29=(a08/a02);
+  a30=(a29-a23);
+  a28=(a28/a30);
+  a31=(a04+a28);
+  a31=(a02*a31);
+  a03=(a03/a24);
+  a31=(a31+a03);
+  a20=(a20-a09);
+  a20=(a20-a11);
+  a11=(a21*a20);
+  a09=(a11+a16);
+  a09=(a09/a05);
+  a32=(a23/a05);
+  a33=(a21+a21);
+  a34=(a33*a17);
+  a35=(a07*a34);
+  a36=(a22*a20);
+  a37=(a07*a20);
+  a38=(a17*a37);
+  a36=(a36+a38);
+  a35=(a35+a36);
+  a36=(a32*a35);
+  a09=(a09+a36);
+  a36=(a31*a09);
+  a04=(a04/a24);
+  a38=(a06/a05);
+  a39=(a38*a35);
+  a40=(a17+a17);
+  a20=(a40*a20);
+  a20=(a20/a05);
+  a39=(a39-a20);
+  a20=(a09/a02);
+  a20=(a39-a20);
+  a41=(a04*a20);
+  a28=(a28/a30);
+  a42=(a08/a05);
+  a43=(a42*a35);
+  a34=(a34/a05);
+  a43=(a43-a34);
+  a34=(a43/a02);
+  a34=(a34-a09);
+  a09=(a28*a34);
+  a41=(a41+a09);
+  a41=(a02*a41);
+  a03=(a03/a24);
+  a20=(a03*a20);
+  a41=(a41+a20);
+  a20=(a23*a41);
+  a36=(a36-a20);
+  a43=(a26*a43);
+  a43=(a27*a43);
+  a43=(a43/a30);
+  a08=(a26*a08);
+  a08=(a08*a27);
+  a08=(a08/a30);
+  a08=(a08/a30);
+  a20=(a08*a34);
+  a43=(a43-a20);
+  a36=(a36+a43);
+  if (res[0]!=0) res[0][3]=a36;
+  a39=(a31*a39);
+  a36=(a06*a41);
+  a39=(a39-a36);
+  a16=(a16+a11);
+  a16=(a16/a05);
+  a11=(a21*a17);
+  a11=(a11/a05);
+  a36=(a11/a05);
+  a43=(a36*a35);
+  a16=(a16+a43);
+  a16=(a26*a16);
+  a16=(a27*a16);
+  a16=(a16/a30);
+  a43=(a26*a11);
+  a43=(a43*a27);
+  a43=(a43/a30);
+  a43=(a43/a30);
+  a20=(a43*a34);
+  a16=(a16-a20);
+  a39=(a39+a16);
+  a39=(-a39);
+  if (res[0]!=0) res[0][4]=a39;
+  a39=(a22/a05);
+  a16=(a07*a21);
+  a16=(a16/a05);
+  a20=(a16/a05);
+  a09=(a20*a35);
+  a09=(a39+a09);
+  a09=(a31*a09);
+  a41=(a16*a41);
+  a09=(a09-a41);
+  a37=(a37/a05);
+  a41=(a39/a05);
+  a35=(a41*a35);
+  a37=(a37+a35);
+  a37=(a37/a02);
+  a37=(a25*a37);
+  a37=(a27*a37);
+  a37=(a37/a30);
+  a39=(a39/a02);
+  a35=(a39*a25);
+  a35=(a35*a27);
+  a35=(a35/a30);
+  a35=(a35/a30);
+  a34=(a35*a34);
+  a37=(a37-a34);
+  a09=(a09+a37);
+  a09=(-a09);
+  if (res[0]!=0) res[0][5]=a09;
+  a09=(a27/a02);
+  a09=(a09/a30);
+  a09=(a02*a09);
+  a37=(a23*a09);
+  a37=(a37+a00);
+  a29=(a27*a29);
+  a29=(a29/a30);
+  a37=(a37+a29);
+  if (res[0]!=0) res[0][6]=a37;
+  a37=(a06*a09);
+  a11=(a11/a02);
+  a11=(a27*a11);
+  a11=(a11/a30);
+  a37=(a37+a11);
+  a37=(-a37);
+  if (res[0]!=0) res[0][7]=a37;
+  a09=(a16*a09);
+  a39=(a27*a39);
+  a39=(a39/a30);
+  a09=(a09+a39);
+  a09=(-a09);
+  if (res[0]!=0) res[0][8]=a09;
+  a24=(1./a24);
+  a24=(a24+a24);
+  a09=(a23*a24);
+  if (res[0]!=0) res[0][9]=a09;
+  a09=(a06*a24);
+  a09=(a01-a09);
+  if (res[0]!=0) res[0][10]=a09;
+  a24=(a16*a24);
+  a24=(-a24);
+  if (res[0]!=0) res[0][11]=a24;
+  if (res[0]!=0) res[0][12]=a00;
+  a14=cos(a14);
+  a13=(a13*a14);
+  a18=(a18*a13);
+  a18=(a10*a18);
+  a21=(a21*a18);
+  a19=(a19*a13);
+  a10=(a10*a19);
+  a19=(a17*a10);
+  a21=(a21-a19);
+  a21=(a21/a05);
+  a33=(a33*a10);
+  a15=sin(a15);
+  a15=(a15*a13);
+  a12=(a12*a15);
+  a12=(a07*a12);
+  a33=(a33-a12);
+  a15=(a07*a33);
+  a22=(a22*a18);
+  a13=(a07*a18);
+  a17=(a17*a13);
+  a22=(a22+a17);
+  a15=(a15-a22);
+  a32=(a32*a15);
+  a32=(a21-a32);
+  a22=(a31*a32);
+  a40=(a40*a18);
+  a12=(a12+a40);
+  a12=(a12/a05);
+  a38=(a38*a15);
+  a12=(a12+a38);
+  a38=(a32/a02);
+  a38=(a12+a38);
+  a04=(a04*a38);
+  a33=(a33/a05);
+  a42=(a42*a15);
+  a33=(a33-a42);
+  a42=(a33/a02);
+  a42=(a42-a32);
+  a28=(a28*a42);
+  a04=(a04-a28);
+  a04=(a02*a04);
+  a03=(a03*a38);
+  a04=(a04+a03);
+  a23=(a23*a04);
+  a22=(a22+a23);
+  a33=(a26*a33);
+  a33=(a27*a33);
+  a33=(a33/a30);
+  a08=(a08*a42);
+  a33=(a33-a08);
+  a22=(a22+a33);
+  if (res[0]!=0) res[0][13]=a22;
+  a06=(a06*a04);
+  a12=(a31*a12);
+  a06=(a06-a12);
+  a36=(a36*a15);
+  a21=(a21-a36);
+  a26=(a26*a21);
+  a26=(a27*a26);
+  a26=(a26/a30);
+  a43=(a43*a42);
+  a26=(a26-a43);
+  a06=(a06+a26);
+  a06=(-a06);
+  if (res[0]!=0) res[0][14]=a06;
+  a16=(a16*a04);
+  a07=(a07*a10);
+  a07=(a07/a05);
+  a20=(a20*a15);
+  a07=(a07+a20);
+  a31=(a31*a07);
+  a16=(a16-a31);
+  a13=(a13/a05);
+  a41=(a41*a15);
+  a13=(a13-a41);
+  a13=(a13/a02);
+  a25=(a25*a13);
+  a27=(a27*a25);
+  a27=(a27/a30);
+  a35=(a35*a42);
+  a27=(a27-a35);
+  a16=(a16+a27);
+  a16=(-a16);
+  if (res[0]!=0) res[0][15]=a16;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f235(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_r_neg_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f236(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][11] : 0;
+  a03=arg[0]? arg[0][4] : 0;
+  a04=(a03/a02);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=arg[1]? arg[1][1] : 0;
+  a07=(a05+a06);
+  a08=arg[1]? arg[1][5] : 0;
+  a09=arg[1]? arg[1][6] : 0;
+  a08=(a08+a09);
+  a09=arg[1]? arg[1][3] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a08=(a08+a10);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a08=(a08+a11);
+  a11=arg[1]? arg[1][2] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a06);
+  a08=(a08+a12);
+  a12=-2.;
+  a12=(a12*a10);
+  a12=(a12*a11);
+  a12=(a12*a06);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a15=(a13*a15);
+  a16=cos(a15);
+  a16=(a12*a16);
+  a08=(a08+a16);
+  a08=(a07*a08);
+  a09=(a09*a05);
+  a05=arg[0]? arg[0][2] : 0;
+  a16=cos(a05);
+  a17=(a09*a16);
+  a10=(a10*a06);
+  a18=(a05+a15);
+  a19=cos(a18);
+  a20=(a10*a19);
+  a17=(a17-a20);
+  a11=(a11*a06);
+  a16=(a11*a16);
+  a17=(a17+a16);
+  a16=casadi_sq(a17);
+  a06=(a08-a16);
+  a05=sin(a05);
+  a09=(a09*a05);
+  a18=sin(a18);
+  a20=(a10*a18);
+  a21=(a09-a20);
+  a11=(a11*a05);
+  a21=(a21+a11);
+  a05=casadi_sq(a21);
+  a08=(a08-a05);
+  a05=(a07*a08);
+  a22=(a07*a17);
+  a23=(a17*a22);
+  a05=(a05-a23);
+  a06=(a06/a05);
+  a23=(a17*a21);
+  a23=(a23/a05);
+  a24=(a23/a02);
+  a24=(a06-a24);
+  a04=(a04/a24);
+  a25=arg[0]? arg[0][3] : 0;
+  a26=(a25/a02);
+  a27=arg[1]? arg[1][12] : 0;
+  a27=(a01+a27);
+  a28=(a26*a27);
+  a08=(a08/a05);
+  a29=(a08/a02);
+  a30=(a29-a23);
+  a28=(a28/a30);
+  a31=(a04+a28);
+  a31=(a02*a31);
+  a03=(a03/a24);
+  a31=(a31+a03);
+  a20=(a20-a09);
+  a20=(a20-a11);
+  a11=(a21*a20);
+  a09=(a11+a16);
+  a09=(a09/a05);
+  a32=(a23/a05);
+  a33=(a21+a21);
+  a34=(a33*a17);
+  a35=(a07*a34);
+  a36=(a22*a20);
+  a37=(a07*a20);
+  a38=(a17*a37);
+  a36=(a36+a38);
+  a35=(a35+a36);
+  a36=(a32*a35);
+  a09=(a09+a36);
+  a36=(a31*a09);
+  a04=(a04/a24);
+  a38=(a06/a05);
+  a39=(a38*a35);
+  a40=(a17+a17);
+  a20=(a40*a20);
+  a20=(a20/a05);
+  a39=(a39-a20);
+  a20=(a09/a02);
+  a20=(a39-a20);
+  a41=(a04*a20);
+  a28=(a28/a30);
+  a42=(a08/a05);
+  a43=(a42*a35);
+  a34=(a34/a05);
+  a43=(a43-a34);
+  a34=(a43/a02);
+  a34=(a34-a09);
+  a09=(a28*a34);
+  a41=(a41+a09);
+  a41=(a02*a41);
+  a03=(a03/a24);
+  a20=(a03*a20);
+  a41=(a41+a20);
+  a20=(a23*a41);
+  a36=(a36-a20);
+  a43=(a26*a43);
+  a43=(a27*a43);
+  a43=(a43/a30);
+  a08=(a26*a08);
+  a08=(a08*a27);
+  a08=(a08/a30);
+  a08=(a08/a30);
+  a20=(a08*a34);
+  a43=(a43-a20);
+  a36=(a36+a43);
+  if (res[0]!=0) res[0][3]=a36;
+  a39=(a31*a39);
+  a36=(a06*a41);
+  a39=(a39-a36);
+  a16=(a16+a11);
+  a16=(a16/a05);
+  a11=(a21*a17);
+  a11=(a11/a05);
+  a36=(a11/a05);
+  a43=(a36*a35);
+  a16=(a16+a43);
+  a16=(a26*a16);
+  a16=(a27*a16);
+  a16=(a16/a30);
+  a43=(a26*a11);
+  a43=(a43*a27);
+  a43=(a43/a30);
+  a43=(a43/a30);
+  a20=(a43*a34);
+  a16=(a16-a20);
+  a39=(a39+a16);
+  a39=(-a39);
+  if (res[0]!=0) res[0][4]=a39;
+  a39=(a22/a05);
+  a16=(a07*a21);
+  a16=(a16/a05);
+  a20=(a16/a05);
+  a09=(a20*a35);
+  a09=(a39+a09);
+  a09=(a31*a09);
+  a41=(a16*a41);
+  a09=(a09-a41);
+  a37=(a37/a05);
+  a41=(a39/a05);
+  a35=(a41*a35);
+  a37=(a37+a35);
+  a37=(a37/a02);
+  a37=(a25*a37);
+  a37=(a27*a37);
+  a37=(a37/a30);
+  a39=(a39/a02);
+  a35=(a39*a25);
+  a35=(a35*a27);
+  a35=(a35/a30);
+  a35=(a35/a30);
+  a34=(a35*a34);
+  a37=(a37-a34);
+  a09=(a09+a37);
+  a09=(-a09);
+  if (res[0]!=0) res[0][5]=a09;
+  a09=(a27/a02);
+  a09=(a09/a30);
+  a09=(a02*a09);
+  a37=(a23*a09);
+  a37=(a37+a00);
+  a29=(a27*a29);
+  a29=(a29/a30);
+  a37=(a37+a29);
+  if (res[0]!=0) res[0][6]=a37;
+  a37=(a06*a09);
+  a11=(a11/a02);
+  a11=(a27*a11);
+  a11=(a11/a30);
+  a37=(a37+a11);
+  a37=(-a37);
+  if (res[0]!=0) res[0][7]=a37;
+  a09=(a16*a09);
+  a39=(a27*a39);
+  a39=(a39/a30);
+  a09=(a09+a39);
+  a09=(-a09);
+  if (res[0]!=0) res[0][8]=a09;
+  a24=(1./a24);
+  a24=(a24+a24);
+  a09=(a23*a24);
+  if (res[0]!=0) res[0][9]=a09;
+  a09=(a06*a24);
+  a09=(a01-a09);
+  if (res[0]!=0) res[0][10]=a09;
+  a24=(a16*a24);
+  a24=(-a24);
+  if (res[0]!=0) res[0][11]=a24;
+  if (res[0]!=0) res[0][12]=a00;
+  a14=cos(a14);
+  a13=(a13*a14);
+  a18=(a18*a13);
+  a18=(a10*a18);
+  a21=(a21*a18);
+  a19=(a19*a13);
+  a10=(a10*a19);
+  a19=(a17*a10);
+  a21=(a21-a19);
+  a21=(a21/a05);
+  a33=(a33*a10);
+  a15=sin(a15);
+  a15=(a15*a13);
+  a12=(a12*a15);
+  a12=(a07*a12);
+  a33=(a33-a12);
+  a15=(a07*a33);
+  a22=(a22*a18);
+  a13=(a07*a18);
+  a17=(a17*a13);
+  a22=(a22+a17);
+  a15=(a15-a22);
+  a32=(a32*a15);
+  a32=(a21-a32);
+  a22=(a31*a32);
+  a40=(a40*a18);
+  a12=(a12+a40);
+  a12=(a12/a05);
+  a38=(a38*a15);
+  a12=(a12+a38);
+  a38=(a32/a02);
+  a38=(a12+a38);
+  a04=(a04*a38);
+  a33=(a33/a05);
+  a42=(a42*a15);
+  a33=(a33-a42);
+  a42=(a33/a02);
+  a42=(a42-a32);
+  a28=(a28*a42);
+  a04=(a04-a28);
+  a04=(a02*a04);
+  a03=(a03*a38);
+  a04=(a04+a03);
+  a23=(a23*a04);
+  a22=(a22+a23);
+  a33=(a26*a33);
+  a33=(a27*a33);
+  a33=(a33/a30);
+  a08=(a08*a42);
+  a33=(a33-a08);
+  a22=(a22+a33);
+  if (res[0]!=0) res[0][13]=a22;
+  a06=(a06*a04);
+  a12=(a31*a12);
+  a06=(a06-a12);
+  a36=(a36*a15);
+  a21=(a21-a36);
+  a26=(a26*a21);
+  a26=(a27*a26);
+  a26=(a26/a30);
+  a43=(a43*a42);
+  a26=(a26-a43);
+  a06=(a06+a26);
+  a06=(-a06);
+  if (res[0]!=0) res[0][14]=a06;
+  a16=(a16*a04);
+  a07=(a07*a10);
+  a07=(a07/a05);
+  a20=(a20*a15);
+  a07=(a07+a20);
+  a31=(a31*a07);
+  a16=(a16-a31);
+  a13=(a13/a05);
+  a41=(a41*a15);
+  a13=(a13-a41);
+  a13=(a13/a02);
+  a25=(a25*a13);
+  a27=(a27*a25);
+  a27=(a27/a30);
+  a35=(a35*a42);
+  a27=(a27-a35);
+  a16=(a16+a27);
+  a16=(-a16);
+  if (res[0]!=0) res[0][15]=a16;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f236(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_r_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_r_pos:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f237(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][11] : 0;
+  a03=(a01/a02);
+  a04=arg[1]? arg[1][0] : 0;
+  a05=arg[1]? arg[1][1] : 0;
+  a06=(a04+a05);
+  a07=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a07=(a07+a08);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a07=(a07+a09);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a07=(a07+a10);
+  a10=arg[1]? arg[1][2] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a05);
+  a07=(a07+a11);
+  a11=-2.;
+  a11=(a11*a09);
+  a11=(a11*a10);
+  a11=(a11*a05);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a14=sin(a13);
+  a12=(a12*a14);
+  a14=cos(a12);
+  a11=(a11*a14);
+  a07=(a07+a11);
+  a07=(a06*a07);
+  a08=(a08*a04);
+  a04=sin(a00);
+  a11=(a08*a04);
+  a09=(a09*a05);
+  a12=(a00+a12);
+  a14=sin(a12);
+  a14=(a09*a14);
+  a11=(a11-a14);
+  a10=(a10*a05);
+  a04=(a10*a04);
+  a11=(a11+a04);
+  a04=casadi_sq(a11);
+  a04=(a07-a04);
+  a05=(a06*a04);
+  a00=cos(a00);
+  a08=(a08*a00);
+  a12=cos(a12);
+  a09=(a09*a12);
+  a08=(a08-a09);
+  a10=(a10*a00);
+  a08=(a08+a10);
+  a10=(a06*a08);
+  a00=(a08*a10);
+  a05=(a05-a00);
+  a04=(a04/a05);
+  a00=(a03*a04);
+  a09=1.;
+  a12=arg[1]? arg[1][12] : 0;
+  a09=(a09+a12);
+  a00=(a00*a09);
+  a12=(a08*a11);
+  a12=(a12/a05);
+  a04=(a04/a02);
+  a04=(a12+a04);
+  a00=(a00/a04);
+  a14=(a03*a09);
+  a14=(a14/a04);
+  a15=arg[0]? arg[0][4] : 0;
+  a16=(a15/a02);
+  a17=casadi_sq(a08);
+  a07=(a07-a17);
+  a07=(a07/a05);
+  a17=(a12/a02);
+  a17=(a07+a17);
+  a16=(a16/a17);
+  a14=(a14-a16);
+  a14=(a02*a14);
+  a17=(a15/a17);
+  a14=(a14-a17);
+  a12=(a12*a14);
+  a12=(a01+a12);
+  a00=(a00-a12);
+  if (res[0]!=0) res[0][3]=a00;
+  a07=(a07*a14);
+  a15=(a15+a07);
+  a08=(a11*a08);
+  a08=(a08/a05);
+  a03=(a03*a08);
+  a03=(a03*a09);
+  a03=(a03/a04);
+  a15=(a15-a03);
+  if (res[0]!=0) res[0][4]=a15;
+  a06=(a06*a11);
+  a06=(a06/a05);
+  a06=(a06*a14);
+  a14=arg[0]? arg[0][5] : 0;
+  a06=(a06-a14);
+  a10=(a10/a05);
+  a10=(a10/a02);
+  a10=(a10*a01);
+  a10=(a10*a09);
+  a10=(a10/a04);
+  a06=(a06-a10);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=3.1415926535897931e+00;
+  a06=(a06+a13);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f237(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_r_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f238(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][11] : 0;
+  a03=(a01/a02);
+  a04=arg[1]? arg[1][0] : 0;
+  a05=arg[1]? arg[1][1] : 0;
+  a06=(a04+a05);
+  a07=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a07=(a07+a08);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a07=(a07+a09);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a07=(a07+a10);
+  a10=arg[1]? arg[1][2] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a05);
+  a07=(a07+a11);
+  a11=-2.;
+  a11=(a11*a09);
+  a11=(a11*a10);
+  a11=(a11*a05);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a14=sin(a13);
+  a12=(a12*a14);
+  a14=cos(a12);
+  a11=(a11*a14);
+  a07=(a07+a11);
+  a07=(a06*a07);
+  a08=(a08*a04);
+  a04=sin(a00);
+  a11=(a08*a04);
+  a09=(a09*a05);
+  a12=(a00+a12);
+  a14=sin(a12);
+  a14=(a09*a14);
+  a11=(a11-a14);
+  a10=(a10*a05);
+  a04=(a10*a04);
+  a11=(a11+a04);
+  a04=casadi_sq(a11);
+  a04=(a07-a04);
+  a05=(a06*a04);
+  a00=cos(a00);
+  a08=(a08*a00);
+  a12=cos(a12);
+  a09=(a09*a12);
+  a08=(a08-a09);
+  a10=(a10*a00);
+  a08=(a08+a10);
+  a10=(a06*a08);
+  a00=(a08*a10);
+  a05=(a05-a00);
+  a04=(a04/a05);
+  a00=(a03*a04);
+  a09=1.;
+  a12=arg[1]? arg[1][12] : 0;
+  a09=(a09+a12);
+  a00=(a00*a09);
+  a12=(a08*a11);
+  a12=(a12/a05);
+  a04=(a04/a02);
+  a04=(a12+a04);
+  a00=(a00/a04);
+  a14=(a03*a09);
+  a14=(a14/a04);
+  a15=arg[0]? arg[0][4] : 0;
+  a16=(a15/a02);
+  a17=casadi_sq(a08);
+  a07=(a07-a17);
+  a07=(a07/a05);
+  a17=(a12/a02);
+  a17=(a07+a17);
+  a16=(a16/a17);
+  a14=(a14-a16);
+  a14=(a02*a14);
+  a17=(a15/a17);
+  a14=(a14-a17);
+  a12=(a12*a14);
+  a12=(a01+a12);
+  a00=(a00-a12);
+  if (res[0]!=0) res[0][3]=a00;
+  a07=(a07*a14);
+  a15=(a15+a07);
+  a08=(a11*a08);
+  a08=(a08/a05);
+  a03=(a03*a08);
+  a03=(a03*a09);
+  a03=(a03/a04);
+  a15=(a15-a03);
+  if (res[0]!=0) res[0][4]=a15;
+  a06=(a06*a11);
+  a06=(a06/a05);
+  a06=(a06*a14);
+  a14=arg[0]? arg[0][5] : 0;
+  a06=(a06-a14);
+  a10=(a10/a05);
+  a10=(a10/a02);
+  a10=(a10*a01);
+  a10=(a10*a09);
+  a10=(a10/a04);
+  a06=(a06-a10);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=3.1415926535897931e+00;
+  a06=(a06+a13);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f238(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f239(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][12] : 0;
+  a02=(a01+a02);
+  a03=arg[0]? arg[0][3] : 0;
+  a04=arg[1]? arg[1][11] : 0;
+  a05=(a03/a04);
+  a06=arg[1]? arg[1][0] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06+a07);
+  a09=arg[1]? arg[1][5] : 0;
+  a10=arg[1]? arg[1][6] : 0;
+  a09=(a09+a10);
+  a10=arg[1]? arg[1][3] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1]? arg[1][4] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1]? arg[1][2] : 0;
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-2.;
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=arg[0]? arg[0][6] : 0;
+  a16=sin(a15);
+  a16=(a14*a16);
+  a17=cos(a16);
+  a17=(a13*a17);
+  a09=(a09+a17);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0]? arg[0][2] : 0;
+  a17=sin(a06);
+  a18=(a10*a17);
+  a11=(a11*a07);
+  a19=(a06+a16);
+  a20=sin(a19);
+  a21=(a11*a20);
+  a22=(a18-a21);
+  a12=(a12*a07);
+  a17=(a12*a17);
+  a22=(a22+a17);
+  a07=casadi_sq(a22);
+  a07=(a09-a07);
+  a23=(a08*a07);
+  a06=cos(a06);
+  a10=(a10*a06);
+  a19=cos(a19);
+  a24=(a11*a19);
+  a10=(a10-a24);
+  a12=(a12*a06);
+  a10=(a10+a12);
+  a12=(a08*a10);
+  a06=(a10*a12);
+  a23=(a23-a06);
+  a07=(a07/a23);
+  a06=(a07/a23);
+  a24=(a22+a22);
+  a25=(a24*a10);
+  a26=(a08*a25);
+  a21=(a21-a18);
+  a21=(a21-a17);
+  a17=(a12*a21);
+  a18=(a08*a21);
+  a27=(a10*a18);
+  a17=(a17+a27);
+  a26=(a26+a17);
+  a17=(a06*a26);
+  a25=(a25/a23);
+  a17=(a17-a25);
+  a25=(a05*a17);
+  a25=(a02*a25);
+  a27=(a10*a22);
+  a27=(a27/a23);
+  a28=(a07/a04);
+  a29=(a27+a28);
+  a25=(a25/a29);
+  a07=(a05*a07);
+  a07=(a07*a02);
+  a07=(a07/a29);
+  a07=(a07/a29);
+  a30=(a22*a21);
+  a31=casadi_sq(a10);
+  a32=(a30+a31);
+  a32=(a32/a23);
+  a33=(a27/a23);
+  a34=(a33*a26);
+  a32=(a32+a34);
+  a17=(a17/a04);
+  a17=(a32+a17);
+  a34=(a07*a17);
+  a25=(a25-a34);
+  a34=(a05*a02);
+  a34=(a34/a29);
+  a35=arg[0]? arg[0][4] : 0;
+  a36=(a35/a04);
+  a09=(a09-a31);
+  a09=(a09/a23);
+  a37=(a27/a04);
+  a37=(a09+a37);
+  a36=(a36/a37);
+  a38=(a34-a36);
+  a38=(a04*a38);
+  a35=(a35/a37);
+  a38=(a38-a35);
+  a39=(a38*a32);
+  a36=(a36/a37);
+  a40=(a09/a23);
+  a41=(a40*a26);
+  a42=(a10+a10);
+  a21=(a42*a21);
+  a21=(a21/a23);
+  a41=(a41-a21);
+  a32=(a32/a04);
+  a32=(a41+a32);
+  a21=(a36*a32);
+  a34=(a34/a29);
+  a43=(a34*a17);
+  a21=(a21-a43);
+  a21=(a04*a21);
+  a35=(a35/a37);
+  a32=(a35*a32);
+  a21=(a21+a32);
+  a32=(a27*a21);
+  a39=(a39+a32);
+  a25=(a25-a39);
+  if (res[0]!=0) res[0][3]=a25;
+  a41=(a38*a41);
+  a25=(a09*a21);
+  a41=(a41+a25);
+  a31=(a31+a30);
+  a31=(a31/a23);
+  a30=(a22*a10);
+  a30=(a30/a23);
+  a25=(a30/a23);
+  a39=(a25*a26);
+  a31=(a31+a39);
+  a31=(a05*a31);
+  a31=(a02*a31);
+  a31=(a31/a29);
+  a39=(a05*a30);
+  a39=(a39*a02);
+  a39=(a39/a29);
+  a39=(a39/a29);
+  a32=(a39*a17);
+  a31=(a31-a32);
+  a41=(a41-a31);
+  if (res[0]!=0) res[0][4]=a41;
+  a41=(a12/a23);
+  a31=(a08*a22);
+  a31=(a31/a23);
+  a32=(a31/a23);
+  a43=(a32*a26);
+  a43=(a41+a43);
+  a43=(a38*a43);
+  a21=(a31*a21);
+  a43=(a43+a21);
+  a18=(a18/a23);
+  a21=(a41/a23);
+  a26=(a21*a26);
+  a18=(a18+a26);
+  a18=(a18/a04);
+  a18=(a03*a18);
+  a18=(a02*a18);
+  a18=(a18/a29);
+  a41=(a41/a04);
+  a26=(a41*a03);
+  a26=(a26*a02);
+  a26=(a26/a29);
+  a26=(a26/a29);
+  a17=(a26*a17);
+  a18=(a18-a17);
+  a43=(a43-a18);
+  if (res[0]!=0) res[0][5]=a43;
+  a28=(a02*a28);
+  a28=(a28/a29);
+  a43=(a02/a04);
+  a43=(a43/a29);
+  a43=(a04*a43);
+  a18=(a27*a43);
+  a18=(a01+a18);
+  a28=(a28-a18);
+  if (res[0]!=0) res[0][6]=a28;
+  a28=(a09*a43);
+  a30=(a30/a04);
+  a30=(a02*a30);
+  a30=(a30/a29);
+  a28=(a28-a30);
+  if (res[0]!=0) res[0][7]=a28;
+  a43=(a31*a43);
+  a41=(a02*a41);
+  a41=(a41/a29);
+  a43=(a43-a41);
+  if (res[0]!=0) res[0][8]=a43;
+  a37=(1./a37);
+  a37=(a37+a37);
+  a43=(a27*a37);
+  if (res[0]!=0) res[0][9]=a43;
+  a43=(a09*a37);
+  a43=(a01-a43);
+  if (res[0]!=0) res[0][10]=a43;
+  a37=(a31*a37);
+  a37=(-a37);
+  if (res[0]!=0) res[0][11]=a37;
+  if (res[0]!=0) res[0][12]=a00;
+  a15=cos(a15);
+  a14=(a14*a15);
+  a19=(a19*a14);
+  a19=(a11*a19);
+  a24=(a24*a19);
+  a16=sin(a16);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a24=(a24-a13);
+  a16=(a24/a23);
+  a24=(a08*a24);
+  a20=(a20*a14);
+  a11=(a11*a20);
+  a12=(a12*a11);
+  a20=(a08*a11);
+  a14=(a10*a20);
+  a12=(a12+a14);
+  a24=(a24-a12);
+  a06=(a06*a24);
+  a16=(a16-a06);
+  a06=(a05*a16);
+  a06=(a02*a06);
+  a06=(a06/a29);
+  a22=(a22*a11);
+  a10=(a10*a19);
+  a22=(a22-a10);
+  a22=(a22/a23);
+  a33=(a33*a24);
+  a33=(a22-a33);
+  a16=(a16/a04);
+  a16=(a33+a16);
+  a07=(a07*a16);
+  a06=(a06-a07);
+  a07=(a38*a33);
+  a33=(a33/a04);
+  a42=(a42*a11);
+  a13=(a13+a42);
+  a13=(a13/a23);
+  a40=(a40*a24);
+  a13=(a13+a40);
+  a33=(a33-a13);
+  a36=(a36*a33);
+  a34=(a34*a16);
+  a36=(a36-a34);
+  a36=(a04*a36);
+  a35=(a35*a33);
+  a36=(a36+a35);
+  a27=(a27*a36);
+  a07=(a07+a27);
+  a06=(a06-a07);
+  if (res[0]!=0) res[0][13]=a06;
+  a09=(a09*a36);
+  a13=(a38*a13);
+  a09=(a09-a13);
+  a25=(a25*a24);
+  a22=(a22-a25);
+  a05=(a05*a22);
+  a05=(a02*a05);
+  a05=(a05/a29);
+  a39=(a39*a16);
+  a05=(a05-a39);
+  a09=(a09-a05);
+  if (res[0]!=0) res[0][14]=a09;
+  a31=(a31*a36);
+  a08=(a08*a19);
+  a08=(a08/a23);
+  a32=(a32*a24);
+  a08=(a08+a32);
+  a38=(a38*a08);
+  a31=(a31-a38);
+  a20=(a20/a23);
+  a21=(a21*a24);
+  a20=(a20-a21);
+  a20=(a20/a04);
+  a03=(a03*a20);
+  a02=(a02*a03);
+  a02=(a02/a29);
+  a26=(a26*a16);
+  a02=(a02-a26);
+  a31=(a31-a02);
+  if (res[0]!=0) res[0][15]=a31;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f239(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_reverse_r_pos_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f240(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][12] : 0;
+  a02=(a01+a02);
+  a03=arg[0]? arg[0][3] : 0;
+  a04=arg[1]? arg[1][11] : 0;
+  a05=(a03/a04);
+  a06=arg[1]? arg[1][0] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06+a07);
+  a09=arg[1]? arg[1][5] : 0;
+  a10=arg[1]? arg[1][6] : 0;
+  a09=(a09+a10);
+  a10=arg[1]? arg[1][3] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1]? arg[1][4] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1]? arg[1][2] : 0;
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-2.;
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=arg[0]? arg[0][6] : 0;
+  a16=sin(a15);
+  a16=(a14*a16);
+  a17=cos(a16);
+  a17=(a13*a17);
+  a09=(a09+a17);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0]? arg[0][2] : 0;
+  a17=sin(a06);
+  a18=(a10*a17);
+  a11=(a11*a07);
+  a19=(a06+a16);
+  a20=sin(a19);
+  a21=(a11*a20);
+  a22=(a18-a21);
+  a12=(a12*a07);
+  a17=(a12*a17);
+  a22=(a22+a17);
+  a07=casadi_sq(a22);
+  a07=(a09-a07);
+  a23=(a08*a07);
+  a06=cos(a06);
+  a10=(a10*a06);
+  a19=cos(a19);
+  a24=(a11*a19);
+  a10=(a10-a24);
+  a12=(a12*a06);
+  a10=(a10+a12);
+  a12=(a08*a10);
+  a06=(a10*a12);
+  a23=(a23-a06);
+  a07=(a07/a23);
+  a06=(a07/a23);
+  a24=(a22+a22);
+  a25=(a24*a10);
+  a26=(a08*a25);
+  a21=(a21-a18);
+  a21=(a21-a17);
+  a17=(a12*a21);
+  a18=(a08*a21);
+  a27=(a10*a18);
+  a17=(a17+a27);
+  a26=(a26+a17);
+  a17=(a06*a26);
+  a25=(a25/a23);
+  a17=(a17-a25);
+  a25=(a05*a17);
+  a25=(a02*a25);
+  a27=(a10*a22);
+  a27=(a27/a23);
+  a28=(a07/a04);
+  a29=(a27+a28);
+  a25=(a25/a29);
+  a07=(a05*a07);
+  a07=(a07*a02);
+  a07=(a07/a29);
+  a07=(a07/a29);
+  a30=(a22*a21);
+  a31=casadi_sq(a10);
+  a32=(a30+a31);
+  a32=(a32/a23);
+  a33=(a27/a23);
+  a34=(a33*a26);
+  a32=(a32+a34);
+  a17=(a17/a04);
+  a17=(a32+a17);
+  a34=(a07*a17);
+  a25=(a25-a34);
+  a34=(a05*a02);
+  a34=(a34/a29);
+  a35=arg[0]? arg[0][4] : 0;
+  a36=(a35/a04);
+  a09=(a09-a31);
+  a09=(a09/a23);
+  a37=(a27/a04);
+  a37=(a09+a37);
+  a36=(a36/a37);
+  a38=(a34-a36);
+  a38=(a04*a38);
+  a35=(a35/a37);
+  a38=(a38-a35);
+  a39=(a38*a32);
+  a36=(a36/a37);
+  a40=(a09/a23);
+  a41=(a40*a26);
+  a42=(a10+a10);
+  a21=(a42*a21);
+  a21=(a21/a23);
+  a41=(a41-a21);
+  a32=(a32/a04);
+  a32=(a41+a32);
+  a21=(a36*a32);
+  a34=(a34/a29);
+  a43=(a34*a17);
+  a21=(a21-a43);
+  a21=(a04*a21);
+  a35=(a35/a37);
+  a32=(a35*a32);
+  a21=(a21+a32);
+  a32=(a27*a21);
+  a39=(a39+a32);
+  a25=(a25-a39);
+  if (res[0]!=0) res[0][3]=a25;
+  a41=(a38*a41);
+  a25=(a09*a21);
+  a41=(a41+a25);
+  a31=(a31+a30);
+  a31=(a31/a23);
+  a30=(a22*a10);
+  a30=(a30/a23);
+  a25=(a30/a23);
+  a39=(a25*a26);
+  a31=(a31+a39);
+  a31=(a05*a31);
+  a31=(a02*a31);
+  a31=(a31/a29);
+  a39=(a05*a30);
+  a39=(a39*a02);
+  a39=(a39/a29);
+  a39=(a39/a29);
+  a32=(a39*a17);
+  a31=(a31-a32);
+  a41=(a41-a31);
+  if (res[0]!=0) res[0][4]=a41;
+  a41=(a12/a23);
+  a31=(a08*a22);
+  a31=(a31/a23);
+  a32=(a31/a23);
+  a43=(a32*a26);
+  a43=(a41+a43);
+  a43=(a38*a43);
+  a21=(a31*a21);
+  a43=(a43+a21);
+  a18=(a18/a23);
+  a21=(a41/a23);
+  a26=(a21*a26);
+  a18=(a18+a26);
+  a18=(a18/a04);
+  a18=(a03*a18);
+  a18=(a02*a18);
+  a18=(a18/a29);
+  a41=(a41/a04);
+  a26=(a41*a03);
+  a26=(a26*a02);
+  a26=(a26/a29);
+  a26=(a26/a29);
+  a17=(a26*a17);
+  a18=(a18-a17);
+  a43=(a43-a18);
+  if (res[0]!=0) res[0][5]=a43;
+  a28=(a02*a28);
+  a28=(a28/a29);
+  a43=(a02/a04);
+  a43=(a43/a29);
+  a43=(a04*a43);
+  a18=(a27*a43);
+  a18=(a01+a18);
+  a28=(a28-a18);
+  if (res[0]!=0) res[0][6]=a28;
+  a28=(a09*a43);
+  a30=(a30/a04);
+  a30=(a02*a30);
+  a30=(a30/a29);
+  a28=(a28-a30);
+  if (res[0]!=0) res[0][7]=a28;
+  a43=(a31*a43);
+  a41=(a02*a41);
+  a41=(a41/a29);
+  a43=(a43-a41);
+  if (res[0]!=0) res[0][8]=a43;
+  a37=(1./a37);
+  a37=(a37+a37);
+  a43=(a27*a37);
+  if (res[0]!=0) res[0][9]=a43;
+  a43=(a09*a37);
+  a43=(a01-a43);
+  if (res[0]!=0) res[0][10]=a43;
+  a37=(a31*a37);
+  a37=(-a37);
+  if (res[0]!=0) res[0][11]=a37;
+  if (res[0]!=0) res[0][12]=a00;
+  a15=cos(a15);
+  a14=(a14*a15);
+  a19=(a19*a14);
+  a19=(a11*a19);
+  a24=(a24*a19);
+  a16=sin(a16);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a24=(a24-a13);
+  a16=(a24/a23);
+  a24=(a08*a24);
+  a20=(a20*a14);
+  a11=(a11*a20);
+  a12=(a12*a11);
+  a20=(a08*a11);
+  a14=(a10*a20);
+  a12=(a12+a14);
+  a24=(a24-a12);
+  a06=(a06*a24);
+  a16=(a16-a06);
+  a06=(a05*a16);
+  a06=(a02*a06);
+  a06=(a06/a29);
+  a22=(a22*a11);
+  a10=(a10*a19);
+  a22=(a22-a10);
+  a22=(a22/a23);
+  a33=(a33*a24);
+  a33=(a22-a33);
+  a16=(a16/a04);
+  a16=(a33+a16);
+  a07=(a07*a16);
+  a06=(a06-a07);
+  a07=(a38*a33);
+  a33=(a33/a04);
+  a42=(a42*a11);
+  a13=(a13+a42);
+  a13=(a13/a23);
+  a40=(a40*a24);
+  a13=(a13+a40);
+  a33=(a33-a13);
+  a36=(a36*a33);
+  a34=(a34*a16);
+  a36=(a36-a34);
+  a36=(a04*a36);
+  a35=(a35*a33);
+  a36=(a36+a35);
+  a27=(a27*a36);
+  a07=(a07+a27);
+  a06=(a06-a07);
+  if (res[0]!=0) res[0][13]=a06;
+  a09=(a09*a36);
+  a13=(a38*a13);
+  a09=(a09-a13);
+  a25=(a25*a24);
+  a22=(a22-a25);
+  a05=(a05*a22);
+  a05=(a02*a05);
+  a05=(a05/a29);
+  a39=(a39*a16);
+  a05=(a05-a39);
+  a09=(a09-a05);
+  if (res[0]!=0) res[0][14]=a09;
+  a31=(a31*a36);
+  a08=(a08*a19);
+  a08=(a08/a23);
+  a32=(a32*a24);
+  a08=(a08+a32);
+  a38=(a38*a08);
+  a31=(a31-a38);
+  a20=(a20/a23);
+  a21=(a21*a24);
+  a20=(a20-a21);
+  a20=(a20/a04);
+  a03=(a03*a20);
+  a02=(a02*a03);
+  a02=(a02/a29);
+  a26=(a26*a16);
+  a02=(a02-a26);
+  a31=(a31-a02);
+  if (res[0]!=0) res[0][15]=a31;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f240(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_reverse_r_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_reverse_r_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_reverse_r_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_reverse_r_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_slide_neg:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f241(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][3] : 0;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=(a02*a03);
+  a05=cos(a00);
+  a06=(a04*a05);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=arg[1]? arg[1][1] : 0;
+  a09=(a07*a08);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a12=sin(a11);
+  a10=(a10*a12);
+  a12=(a00+a10);
+  a13=cos(a12);
+  a13=(a09*a13);
+  a06=(a06-a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a13*a08);
+  a05=(a14*a05);
+  a06=(a06+a05);
+  a00=sin(a00);
+  a04=(a04*a00);
+  a12=sin(a12);
+  a09=(a09*a12);
+  a04=(a04-a09);
+  a14=(a14*a00);
+  a04=(a04+a14);
+  a14=(a06*a04);
+  a00=(a03+a08);
+  a09=arg[1]? arg[1][5] : 0;
+  a12=arg[1]? arg[1][6] : 0;
+  a09=(a09+a12);
+  a02=casadi_sq(a02);
+  a02=(a02*a03);
+  a09=(a09+a02);
+  a02=casadi_sq(a07);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=casadi_sq(a13);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=-2.;
+  a02=(a02*a07);
+  a02=(a02*a13);
+  a02=(a02*a08);
+  a10=cos(a10);
+  a02=(a02*a10);
+  a09=(a09+a02);
+  a09=(a00*a09);
+  a02=casadi_sq(a04);
+  a02=(a09-a02);
+  a10=(a00*a02);
+  a08=(a00*a06);
+  a13=(a06*a08);
+  a10=(a10-a13);
+  a14=(a14/a10);
+  a13=(a01*a14);
+  a07=-1.;
+  a03=arg[1]? arg[1][12] : 0;
+  a07=(a07-a03);
+  a13=(a13*a07);
+  a02=(a02/a10);
+  a03=arg[1]? arg[1][11] : 0;
+  a12=(a02/a03);
+  a12=(a12-a14);
+  a13=(a13/a12);
+  a13=(a13-a01);
+  a14=(a01/a03);
+  a02=(a14*a02);
+  a02=(a02*a07);
+  a02=(a02/a12);
+  a13=(a13-a02);
+  if (res[0]!=0) res[0][3]=a13;
+  a13=arg[0]? arg[0][4] : 0;
+  a02=casadi_sq(a06);
+  a09=(a09-a02);
+  a09=(a09/a10);
+  a09=(a01*a09);
+  a09=(a09*a07);
+  a09=(a09/a12);
+  a13=(a13-a09);
+  a06=(a04*a06);
+  a06=(a06/a10);
+  a14=(a14*a06);
+  a14=(a14*a07);
+  a14=(a14/a12);
+  a13=(a13+a14);
+  if (res[0]!=0) res[0][4]=a13;
+  a08=(a08/a10);
+  a08=(a08/a03);
+  a08=(a08*a01);
+  a08=(a08*a07);
+  a08=(a08/a12);
+  a03=arg[0]? arg[0][5] : 0;
+  a00=(a00*a04);
+  a00=(a00/a10);
+  a00=(a00*a01);
+  a00=(a00*a07);
+  a00=(a00/a12);
+  a03=(a03+a00);
+  a08=(a08-a03);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=3.1415926535897931e+00;
+  a08=(a08+a11);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f241(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_slide_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_slide_neg_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f242(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][3] : 0;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=(a02*a03);
+  a05=cos(a00);
+  a06=(a04*a05);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=arg[1]? arg[1][1] : 0;
+  a09=(a07*a08);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a12=sin(a11);
+  a10=(a10*a12);
+  a12=(a00+a10);
+  a13=cos(a12);
+  a13=(a09*a13);
+  a06=(a06-a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a13*a08);
+  a05=(a14*a05);
+  a06=(a06+a05);
+  a00=sin(a00);
+  a04=(a04*a00);
+  a12=sin(a12);
+  a09=(a09*a12);
+  a04=(a04-a09);
+  a14=(a14*a00);
+  a04=(a04+a14);
+  a14=(a06*a04);
+  a00=(a03+a08);
+  a09=arg[1]? arg[1][5] : 0;
+  a12=arg[1]? arg[1][6] : 0;
+  a09=(a09+a12);
+  a02=casadi_sq(a02);
+  a02=(a02*a03);
+  a09=(a09+a02);
+  a02=casadi_sq(a07);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=casadi_sq(a13);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=-2.;
+  a02=(a02*a07);
+  a02=(a02*a13);
+  a02=(a02*a08);
+  a10=cos(a10);
+  a02=(a02*a10);
+  a09=(a09+a02);
+  a09=(a00*a09);
+  a02=casadi_sq(a04);
+  a02=(a09-a02);
+  a10=(a00*a02);
+  a08=(a00*a06);
+  a13=(a06*a08);
+  a10=(a10-a13);
+  a14=(a14/a10);
+  a13=(a01*a14);
+  a07=-1.;
+  a03=arg[1]? arg[1][12] : 0;
+  a07=(a07-a03);
+  a13=(a13*a07);
+  a02=(a02/a10);
+  a03=arg[1]? arg[1][11] : 0;
+  a12=(a02/a03);
+  a12=(a12-a14);
+  a13=(a13/a12);
+  a13=(a13-a01);
+  a14=(a01/a03);
+  a02=(a14*a02);
+  a02=(a02*a07);
+  a02=(a02/a12);
+  a13=(a13-a02);
+  if (res[0]!=0) res[0][3]=a13;
+  a13=arg[0]? arg[0][4] : 0;
+  a02=casadi_sq(a06);
+  a09=(a09-a02);
+  a09=(a09/a10);
+  a09=(a01*a09);
+  a09=(a09*a07);
+  a09=(a09/a12);
+  a13=(a13-a09);
+  a06=(a04*a06);
+  a06=(a06/a10);
+  a14=(a14*a06);
+  a14=(a14*a07);
+  a14=(a14/a12);
+  a13=(a13+a14);
+  if (res[0]!=0) res[0][4]=a13;
+  a08=(a08/a10);
+  a08=(a08/a03);
+  a08=(a08*a01);
+  a08=(a08*a07);
+  a08=(a08/a12);
+  a03=arg[0]? arg[0][5] : 0;
+  a00=(a00*a04);
+  a00=(a00/a10);
+  a00=(a00*a01);
+  a00=(a00*a07);
+  a00=(a00/a12);
+  a03=(a03+a00);
+  a08=(a08-a03);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=3.1415926535897931e+00;
+  a08=(a08+a11);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f242(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_neg_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_neg_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_slide_neg_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_neg_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_neg_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_neg_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_neg_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_slide_neg_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,15nz]) */
+static int casadi_f243(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][12] : 0;
+  a02=(a00-a02);
+  a03=arg[0]? arg[0][3] : 0;
+  a04=arg[1]? arg[1][3] : 0;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04*a05);
+  a07=arg[0]? arg[0][2] : 0;
+  a08=sin(a07);
+  a09=(a06*a08);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=arg[1]? arg[1][1] : 0;
+  a12=(a10*a11);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a15=(a13*a15);
+  a16=(a07+a15);
+  a17=sin(a16);
+  a18=(a12*a17);
+  a19=(a09-a18);
+  a20=arg[1]? arg[1][2] : 0;
+  a21=(a20*a11);
+  a08=(a21*a08);
+  a19=(a19+a08);
+  a18=(a18-a09);
+  a18=(a18-a08);
+  a08=(a19*a18);
+  a07=cos(a07);
+  a06=(a06*a07);
+  a16=cos(a16);
+  a09=(a12*a16);
+  a06=(a06-a09);
+  a21=(a21*a07);
+  a06=(a06+a21);
+  a21=casadi_sq(a06);
+  a07=(a08+a21);
+  a09=(a05+a11);
+  a22=arg[1]? arg[1][5] : 0;
+  a23=arg[1]? arg[1][6] : 0;
+  a22=(a22+a23);
+  a04=casadi_sq(a04);
+  a04=(a04*a05);
+  a22=(a22+a04);
+  a04=casadi_sq(a10);
+  a04=(a04*a11);
+  a22=(a22+a04);
+  a04=casadi_sq(a20);
+  a04=(a04*a11);
+  a22=(a22+a04);
+  a04=-2.;
+  a04=(a04*a10);
+  a04=(a04*a20);
+  a04=(a04*a11);
+  a11=cos(a15);
+  a11=(a04*a11);
+  a22=(a22+a11);
+  a22=(a09*a22);
+  a11=casadi_sq(a19);
+  a11=(a22-a11);
+  a20=(a09*a11);
+  a10=(a09*a06);
+  a05=(a06*a10);
+  a20=(a20-a05);
+  a07=(a07/a20);
+  a05=(a06*a19);
+  a05=(a05/a20);
+  a23=(a05/a20);
+  a24=(a19+a19);
+  a25=(a24*a06);
+  a26=(a09*a25);
+  a27=(a10*a18);
+  a28=(a09*a18);
+  a29=(a06*a28);
+  a27=(a27+a29);
+  a26=(a26+a27);
+  a27=(a23*a26);
+  a07=(a07+a27);
+  a27=(a03*a07);
+  a27=(a02*a27);
+  a11=(a11/a20);
+  a29=arg[1]? arg[1][11] : 0;
+  a30=(a11/a29);
+  a31=(a30-a05);
+  a27=(a27/a31);
+  a32=(a03*a05);
+  a32=(a32*a02);
+  a32=(a32/a31);
+  a32=(a32/a31);
+  a33=(a11/a20);
+  a34=(a33*a26);
+  a25=(a25/a20);
+  a34=(a34-a25);
+  a25=(a34/a29);
+  a25=(a25-a07);
+  a07=(a32*a25);
+  a27=(a27-a07);
+  a07=(a03/a29);
+  a34=(a07*a34);
+  a34=(a02*a34);
+  a34=(a34/a31);
+  a11=(a07*a11);
+  a11=(a11*a02);
+  a11=(a11/a31);
+  a11=(a11/a31);
+  a35=(a11*a25);
+  a34=(a34-a35);
+  a27=(a27-a34);
+  if (res[0]!=0) res[0][3]=a27;
+  a08=(a21+a08);
+  a08=(a08/a20);
+  a27=(a19*a06);
+  a27=(a27/a20);
+  a34=(a27/a20);
+  a35=(a34*a26);
+  a08=(a08+a35);
+  a08=(a07*a08);
+  a08=(a02*a08);
+  a08=(a08/a31);
+  a35=(a07*a27);
+  a35=(a35*a02);
+  a35=(a35/a31);
+  a35=(a35/a31);
+  a36=(a35*a25);
+  a08=(a08-a36);
+  a22=(a22-a21);
+  a22=(a22/a20);
+  a21=(a22/a20);
+  a36=(a21*a26);
+  a37=(a06+a06);
+  a18=(a37*a18);
+  a18=(a18/a20);
+  a36=(a36-a18);
+  a36=(a03*a36);
+  a36=(a02*a36);
+  a36=(a36/a31);
+  a18=(a03*a22);
+  a18=(a18*a02);
+  a18=(a18/a31);
+  a18=(a18/a31);
+  a38=(a18*a25);
+  a36=(a36-a38);
+  a08=(a08-a36);
+  if (res[0]!=0) res[0][4]=a08;
+  a28=(a28/a20);
+  a08=(a10/a20);
+  a36=(a08/a20);
+  a38=(a36*a26);
+  a28=(a28+a38);
+  a28=(a28/a29);
+  a28=(a03*a28);
+  a28=(a02*a28);
+  a28=(a28/a31);
+  a38=(a08/a29);
+  a39=(a38*a03);
+  a39=(a39*a02);
+  a39=(a39/a31);
+  a39=(a39/a31);
+  a40=(a39*a25);
+  a28=(a28-a40);
+  a40=(a09*a19);
+  a40=(a40/a20);
+  a41=(a40/a20);
+  a26=(a41*a26);
+  a08=(a08+a26);
+  a08=(a03*a08);
+  a08=(a02*a08);
+  a08=(a08/a31);
+  a26=(a40*a03);
+  a26=(a26*a02);
+  a26=(a26/a31);
+  a26=(a26/a31);
+  a25=(a26*a25);
+  a08=(a08-a25);
+  a28=(a28-a08);
+  if (res[0]!=0) res[0][5]=a28;
+  a05=(a02*a05);
+  a05=(a05/a31);
+  a05=(a05+a00);
+  a30=(a02*a30);
+  a30=(a30/a31);
+  a05=(a05-a30);
+  if (res[0]!=0) res[0][6]=a05;
+  a27=(a27/a29);
+  a27=(a02*a27);
+  a27=(a27/a31);
+  a22=(a02*a22);
+  a22=(a22/a31);
+  a27=(a27-a22);
+  if (res[0]!=0) res[0][7]=a27;
+  a38=(a02*a38);
+  a38=(a38/a31);
+  a40=(a02*a40);
+  a40=(a40/a31);
+  a38=(a38-a40);
+  if (res[0]!=0) res[0][8]=a38;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a00;
+  a14=cos(a14);
+  a13=(a13*a14);
+  a17=(a17*a13);
+  a17=(a12*a17);
+  a19=(a19*a17);
+  a16=(a16*a13);
+  a12=(a12*a16);
+  a16=(a06*a12);
+  a19=(a19-a16);
+  a19=(a19/a20);
+  a24=(a24*a12);
+  a15=sin(a15);
+  a15=(a15*a13);
+  a04=(a04*a15);
+  a04=(a09*a04);
+  a24=(a24-a04);
+  a15=(a09*a24);
+  a10=(a10*a17);
+  a13=(a09*a17);
+  a06=(a06*a13);
+  a10=(a10+a06);
+  a15=(a15-a10);
+  a23=(a23*a15);
+  a23=(a19-a23);
+  a10=(a03*a23);
+  a10=(a02*a10);
+  a10=(a10/a31);
+  a24=(a24/a20);
+  a33=(a33*a15);
+  a24=(a24-a33);
+  a33=(a24/a29);
+  a33=(a33-a23);
+  a32=(a32*a33);
+  a10=(a10-a32);
+  a24=(a07*a24);
+  a24=(a02*a24);
+  a24=(a24/a31);
+  a11=(a11*a33);
+  a24=(a24-a11);
+  a10=(a10-a24);
+  if (res[0]!=0) res[0][11]=a10;
+  a37=(a37*a17);
+  a04=(a04+a37);
+  a04=(a04/a20);
+  a21=(a21*a15);
+  a04=(a04+a21);
+  a04=(a03*a04);
+  a04=(a02*a04);
+  a04=(a04/a31);
+  a18=(a18*a33);
+  a04=(a04+a18);
+  a34=(a34*a15);
+  a19=(a19-a34);
+  a07=(a07*a19);
+  a07=(a02*a07);
+  a07=(a07/a31);
+  a35=(a35*a33);
+  a07=(a07-a35);
+  a04=(a04+a07);
+  if (res[0]!=0) res[0][12]=a04;
+  a13=(a13/a20);
+  a36=(a36*a15);
+  a13=(a13-a36);
+  a13=(a13/a29);
+  a13=(a03*a13);
+  a13=(a02*a13);
+  a13=(a13/a31);
+  a39=(a39*a33);
+  a13=(a13-a39);
+  a09=(a09*a12);
+  a09=(a09/a20);
+  a41=(a41*a15);
+  a09=(a09+a41);
+  a03=(a03*a09);
+  a02=(a02*a03);
+  a02=(a02/a31);
+  a26=(a26*a33);
+  a02=(a02+a26);
+  a13=(a13+a02);
+  if (res[0]!=0) res[0][13]=a13;
+  if (res[0]!=0) res[0][14]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f243(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s19;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_slide_neg_jac:(x[7],p[16])->(dxplus_dx[7x7,15nz]) */
+static int casadi_f244(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][12] : 0;
+  a02=(a00-a02);
+  a03=arg[0]? arg[0][3] : 0;
+  a04=arg[1]? arg[1][3] : 0;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=(a04*a05);
+  a07=arg[0]? arg[0][2] : 0;
+  a08=sin(a07);
+  a09=(a06*a08);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=arg[1]? arg[1][1] : 0;
+  a12=(a10*a11);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a15=(a13*a15);
+  a16=(a07+a15);
+  a17=sin(a16);
+  a18=(a12*a17);
+  a19=(a09-a18);
+  a20=arg[1]? arg[1][2] : 0;
+  a21=(a20*a11);
+  a08=(a21*a08);
+  a19=(a19+a08);
+  a18=(a18-a09);
+  a18=(a18-a08);
+  a08=(a19*a18);
+  a07=cos(a07);
+  a06=(a06*a07);
+  a16=cos(a16);
+  a09=(a12*a16);
+  a06=(a06-a09);
+  a21=(a21*a07);
+  a06=(a06+a21);
+  a21=casadi_sq(a06);
+  a07=(a08+a21);
+  a09=(a05+a11);
+  a22=arg[1]? arg[1][5] : 0;
+  a23=arg[1]? arg[1][6] : 0;
+  a22=(a22+a23);
+  a04=casadi_sq(a04);
+  a04=(a04*a05);
+  a22=(a22+a04);
+  a04=casadi_sq(a10);
+  a04=(a04*a11);
+  a22=(a22+a04);
+  a04=casadi_sq(a20);
+  a04=(a04*a11);
+  a22=(a22+a04);
+  a04=-2.;
+  a04=(a04*a10);
+  a04=(a04*a20);
+  a04=(a04*a11);
+  a11=cos(a15);
+  a11=(a04*a11);
+  a22=(a22+a11);
+  a22=(a09*a22);
+  a11=casadi_sq(a19);
+  a11=(a22-a11);
+  a20=(a09*a11);
+  a10=(a09*a06);
+  a05=(a06*a10);
+  a20=(a20-a05);
+  a07=(a07/a20);
+  a05=(a06*a19);
+  a05=(a05/a20);
+  a23=(a05/a20);
+  a24=(a19+a19);
+  a25=(a24*a06);
+  a26=(a09*a25);
+  a27=(a10*a18);
+  a28=(a09*a18);
+  a29=(a06*a28);
+  a27=(a27+a29);
+  a26=(a26+a27);
+  a27=(a23*a26);
+  a07=(a07+a27);
+  a27=(a03*a07);
+  a27=(a02*a27);
+  a11=(a11/a20);
+  a29=arg[1]? arg[1][11] : 0;
+  a30=(a11/a29);
+  a31=(a30-a05);
+  a27=(a27/a31);
+  a32=(a03*a05);
+  a32=(a32*a02);
+  a32=(a32/a31);
+  a32=(a32/a31);
+  a33=(a11/a20);
+  a34=(a33*a26);
+  a25=(a25/a20);
+  a34=(a34-a25);
+  a25=(a34/a29);
+  a25=(a25-a07);
+  a07=(a32*a25);
+  a27=(a27-a07);
+  a07=(a03/a29);
+  a34=(a07*a34);
+  a34=(a02*a34);
+  a34=(a34/a31);
+  a11=(a07*a11);
+  a11=(a11*a02);
+  a11=(a11/a31);
+  a11=(a11/a31);
+  a35=(a11*a25);
+  a34=(a34-a35);
+  a27=(a27-a34);
+  if (res[0]!=0) res[0][3]=a27;
+  a08=(a21+a08);
+  a08=(a08/a20);
+  a27=(a19*a06);
+  a27=(a27/a20);
+  a34=(a27/a20);
+  a35=(a34*a26);
+  a08=(a08+a35);
+  a08=(a07*a08);
+  a08=(a02*a08);
+  a08=(a08/a31);
+  a35=(a07*a27);
+  a35=(a35*a02);
+  a35=(a35/a31);
+  a35=(a35/a31);
+  a36=(a35*a25);
+  a08=(a08-a36);
+  a22=(a22-a21);
+  a22=(a22/a20);
+  a21=(a22/a20);
+  a36=(a21*a26);
+  a37=(a06+a06);
+  a18=(a37*a18);
+  a18=(a18/a20);
+  a36=(a36-a18);
+  a36=(a03*a36);
+  a36=(a02*a36);
+  a36=(a36/a31);
+  a18=(a03*a22);
+  a18=(a18*a02);
+  a18=(a18/a31);
+  a18=(a18/a31);
+  a38=(a18*a25);
+  a36=(a36-a38);
+  a08=(a08-a36);
+  if (res[0]!=0) res[0][4]=a08;
+  a28=(a28/a20);
+  a08=(a10/a20);
+  a36=(a08/a20);
+  a38=(a36*a26);
+  a28=(a28+a38);
+  a28=(a28/a29);
+  a28=(a03*a28);
+  a28=(a02*a28);
+  a28=(a28/a31);
+  a38=(a08/a29);
+  a39=(a38*a03);
+  a39=(a39*a02);
+  a39=(a39/a31);
+  a39=(a39/a31);
+  a40=(a39*a25);
+  a28=(a28-a40);
+  a40=(a09*a19);
+  a40=(a40/a20);
+  a41=(a40/a20);
+  a26=(a41*a26);
+  a08=(a08+a26);
+  a08=(a03*a08);
+  a08=(a02*a08);
+  a08=(a08/a31);
+  a26=(a40*a03);
+  a26=(a26*a02);
+  a26=(a26/a31);
+  a26=(a26/a31);
+  a25=(a26*a25);
+  a08=(a08-a25);
+  a28=(a28-a08);
+  if (res[0]!=0) res[0][5]=a28;
+  a05=(a02*a05);
+  a05=(a05/a31);
+  a05=(a05+a00);
+  a30=(a02*a30);
+  a30=(a30/a31);
+  a05=(a05-a30);
+  if (res[0]!=0) res[0][6]=a05;
+  a27=(a27/a29);
+  a27=(a02*a27);
+  a27=(a27/a31);
+  a22=(a02*a22);
+  a22=(a22/a31);
+  a27=(a27-a22);
+  if (res[0]!=0) res[0][7]=a27;
+  a38=(a02*a38);
+  a38=(a38/a31);
+  a40=(a02*a40);
+  a40=(a40/a31);
+  a38=(a38-a40);
+  if (res[0]!=0) res[0][8]=a38;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a00;
+  a14=cos(a14);
+  a13=(a13*a14);
+  a17=(a17*a13);
+  a17=(a12*a17);
+  a19=(a19*a17);
+  a16=(a16*a13);
+  a12=(a12*a16);
+  a16=(a06*a12);
+  a19=(a19-a16);
+  a19=(a19/a20);
+  a24=(a24*a12);
+  a15=sin(a15);
+  a15=(a15*a13);
+  a04=(a04*a15);
+  a04=(a09*a04);
+  a24=(a24-a04);
+  a15=(a09*a24);
+  a10=(a10*a17);
+  a13=(a09*a17);
+  a06=(a06*a13);
+  a10=(a10+a06);
+  a15=(a15-a10);
+  a23=(a23*a15);
+  a23=(a19-a23);
+  a10=(a03*a23);
+  a10=(a02*a10);
+  a10=(a10/a31);
+  a24=(a24/a20);
+  a33=(a33*a15);
+  a24=(a24-a33);
+  a33=(a24/a29);
+  a33=(a33-a23);
+  a32=(a32*a33);
+  a10=(a10-a32);
+  a24=(a07*a24);
+  a24=(a02*a24);
+  a24=(a24/a31);
+  a11=(a11*a33);
+  a24=(a24-a11);
+  a10=(a10-a24);
+  if (res[0]!=0) res[0][11]=a10;
+  a37=(a37*a17);
+  a04=(a04+a37);
+  a04=(a04/a20);
+  a21=(a21*a15);
+  a04=(a04+a21);
+  a04=(a03*a04);
+  a04=(a02*a04);
+  a04=(a04/a31);
+  a18=(a18*a33);
+  a04=(a04+a18);
+  a34=(a34*a15);
+  a19=(a19-a34);
+  a07=(a07*a19);
+  a07=(a02*a07);
+  a07=(a07/a31);
+  a35=(a35*a33);
+  a07=(a07-a35);
+  a04=(a04+a07);
+  if (res[0]!=0) res[0][12]=a04;
+  a13=(a13/a20);
+  a36=(a36*a15);
+  a13=(a13-a36);
+  a13=(a13/a29);
+  a13=(a03*a13);
+  a13=(a02*a13);
+  a13=(a13/a31);
+  a39=(a39*a33);
+  a13=(a13-a39);
+  a09=(a09*a12);
+  a09=(a09/a20);
+  a41=(a41*a15);
+  a09=(a09+a41);
+  a03=(a03*a09);
+  a02=(a02*a03);
+  a02=(a02/a31);
+  a26=(a26*a33);
+  a02=(a02+a26);
+  a13=(a13+a02);
+  if (res[0]!=0) res[0][13]=a13;
+  if (res[0]!=0) res[0][14]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f244(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_slide_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s19;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_slide_pos:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f245(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][3] : 0;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=(a02*a03);
+  a05=cos(a00);
+  a06=(a04*a05);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=arg[1]? arg[1][1] : 0;
+  a09=(a07*a08);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a12=sin(a11);
+  a10=(a10*a12);
+  a12=(a00+a10);
+  a13=cos(a12);
+  a13=(a09*a13);
+  a06=(a06-a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a13*a08);
+  a05=(a14*a05);
+  a06=(a06+a05);
+  a00=sin(a00);
+  a04=(a04*a00);
+  a12=sin(a12);
+  a09=(a09*a12);
+  a04=(a04-a09);
+  a14=(a14*a00);
+  a04=(a04+a14);
+  a14=(a06*a04);
+  a00=(a03+a08);
+  a09=arg[1]? arg[1][5] : 0;
+  a12=arg[1]? arg[1][6] : 0;
+  a09=(a09+a12);
+  a02=casadi_sq(a02);
+  a02=(a02*a03);
+  a09=(a09+a02);
+  a02=casadi_sq(a07);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=casadi_sq(a13);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=-2.;
+  a02=(a02*a07);
+  a02=(a02*a13);
+  a02=(a02*a08);
+  a10=cos(a10);
+  a02=(a02*a10);
+  a09=(a09+a02);
+  a09=(a00*a09);
+  a02=casadi_sq(a04);
+  a02=(a09-a02);
+  a10=(a00*a02);
+  a08=(a00*a06);
+  a13=(a06*a08);
+  a10=(a10-a13);
+  a14=(a14/a10);
+  a13=(a01*a14);
+  a07=1.;
+  a03=arg[1]? arg[1][12] : 0;
+  a07=(a07+a03);
+  a13=(a13*a07);
+  a02=(a02/a10);
+  a12=arg[1]? arg[1][11] : 0;
+  a05=(a02/a12);
+  a14=(a14+a05);
+  a13=(a13/a14);
+  a13=(a13-a01);
+  a05=(a01/a12);
+  a02=(a05*a02);
+  a15=-1.;
+  a15=(a15-a03);
+  a02=(a02*a15);
+  a02=(a02/a14);
+  a13=(a13-a02);
+  if (res[0]!=0) res[0][3]=a13;
+  a13=arg[0]? arg[0][4] : 0;
+  a02=casadi_sq(a06);
+  a09=(a09-a02);
+  a09=(a09/a10);
+  a09=(a01*a09);
+  a09=(a09*a07);
+  a09=(a09/a14);
+  a13=(a13-a09);
+  a06=(a04*a06);
+  a06=(a06/a10);
+  a05=(a05*a06);
+  a05=(a05*a15);
+  a05=(a05/a14);
+  a13=(a13+a05);
+  if (res[0]!=0) res[0][4]=a13;
+  a08=(a08/a10);
+  a08=(a08/a12);
+  a08=(a08*a01);
+  a08=(a08*a15);
+  a08=(a08/a14);
+  a15=arg[0]? arg[0][5] : 0;
+  a00=(a00*a04);
+  a00=(a00/a10);
+  a00=(a00*a01);
+  a00=(a00*a07);
+  a00=(a00/a14);
+  a15=(a15+a00);
+  a08=(a08-a15);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=3.1415926535897931e+00;
+  a08=(a08+a11);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f245(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_slide_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_slide_pos_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f246(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][3] : 0;
+  a03=arg[1]? arg[1][0] : 0;
+  a04=(a02*a03);
+  a05=cos(a00);
+  a06=(a04*a05);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=arg[1]? arg[1][1] : 0;
+  a09=(a07*a08);
+  a10=arg[1]? arg[1][10] : 0;
+  a11=arg[0]? arg[0][6] : 0;
+  a12=sin(a11);
+  a10=(a10*a12);
+  a12=(a00+a10);
+  a13=cos(a12);
+  a13=(a09*a13);
+  a06=(a06-a13);
+  a13=arg[1]? arg[1][2] : 0;
+  a14=(a13*a08);
+  a05=(a14*a05);
+  a06=(a06+a05);
+  a00=sin(a00);
+  a04=(a04*a00);
+  a12=sin(a12);
+  a09=(a09*a12);
+  a04=(a04-a09);
+  a14=(a14*a00);
+  a04=(a04+a14);
+  a14=(a06*a04);
+  a00=(a03+a08);
+  a09=arg[1]? arg[1][5] : 0;
+  a12=arg[1]? arg[1][6] : 0;
+  a09=(a09+a12);
+  a02=casadi_sq(a02);
+  a02=(a02*a03);
+  a09=(a09+a02);
+  a02=casadi_sq(a07);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=casadi_sq(a13);
+  a02=(a02*a08);
+  a09=(a09+a02);
+  a02=-2.;
+  a02=(a02*a07);
+  a02=(a02*a13);
+  a02=(a02*a08);
+  a10=cos(a10);
+  a02=(a02*a10);
+  a09=(a09+a02);
+  a09=(a00*a09);
+  a02=casadi_sq(a04);
+  a02=(a09-a02);
+  a10=(a00*a02);
+  a08=(a00*a06);
+  a13=(a06*a08);
+  a10=(a10-a13);
+  a14=(a14/a10);
+  a13=(a01*a14);
+  a07=1.;
+  a03=arg[1]? arg[1][12] : 0;
+  a07=(a07+a03);
+  a13=(a13*a07);
+  a02=(a02/a10);
+  a12=arg[1]? arg[1][11] : 0;
+  a05=(a02/a12);
+  a14=(a14+a05);
+  a13=(a13/a14);
+  a13=(a13-a01);
+  a05=(a01/a12);
+  a02=(a05*a02);
+  a15=-1.;
+  a15=(a15-a03);
+  a02=(a02*a15);
+  a02=(a02/a14);
+  a13=(a13-a02);
+  if (res[0]!=0) res[0][3]=a13;
+  a13=arg[0]? arg[0][4] : 0;
+  a02=casadi_sq(a06);
+  a09=(a09-a02);
+  a09=(a09/a10);
+  a09=(a01*a09);
+  a09=(a09*a07);
+  a09=(a09/a14);
+  a13=(a13-a09);
+  a06=(a04*a06);
+  a06=(a06/a10);
+  a05=(a05*a06);
+  a05=(a05*a15);
+  a05=(a05/a14);
+  a13=(a13+a05);
+  if (res[0]!=0) res[0][4]=a13;
+  a08=(a08/a10);
+  a08=(a08/a12);
+  a08=(a08*a01);
+  a08=(a08*a15);
+  a08=(a08/a14);
+  a15=arg[0]? arg[0][5] : 0;
+  a00=(a00*a04);
+  a00=(a00/a10);
+  a00=(a00*a01);
+  a00=(a00*a07);
+  a00=(a00/a14);
+  a15=(a15+a00);
+  a08=(a08-a15);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=3.1415926535897931e+00;
+  a08=(a08+a11);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f246(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_pos_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_pos_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_slide_pos_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_pos_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_pos_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_pos_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_pos_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_slide_pos_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,15nz]) */
+static int casadi_f247(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][12] : 0;
+  a03=(a01+a02);
+  a04=arg[0]? arg[0][3] : 0;
+  a05=arg[1]? arg[1][3] : 0;
+  a06=arg[1]? arg[1][0] : 0;
+  a07=(a05*a06);
+  a08=arg[0]? arg[0][2] : 0;
+  a09=sin(a08);
+  a10=(a07*a09);
+  a11=arg[1]? arg[1][4] : 0;
+  a12=arg[1]? arg[1][1] : 0;
+  a13=(a11*a12);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=arg[0]? arg[0][6] : 0;
+  a16=sin(a15);
+  a16=(a14*a16);
+  a17=(a08+a16);
+  a18=sin(a17);
+  a19=(a13*a18);
+  a20=(a10-a19);
+  a21=arg[1]? arg[1][2] : 0;
+  a22=(a21*a12);
+  a09=(a22*a09);
+  a20=(a20+a09);
+  a19=(a19-a10);
+  a19=(a19-a09);
+  a09=(a20*a19);
+  a08=cos(a08);
+  a07=(a07*a08);
+  a17=cos(a17);
+  a10=(a13*a17);
+  a07=(a07-a10);
+  a22=(a22*a08);
+  a07=(a07+a22);
+  a22=casadi_sq(a07);
+  a08=(a09+a22);
+  a10=(a06+a12);
+  a23=arg[1]? arg[1][5] : 0;
+  a24=arg[1]? arg[1][6] : 0;
+  a23=(a23+a24);
+  a05=casadi_sq(a05);
+  a05=(a05*a06);
+  a23=(a23+a05);
+  a05=casadi_sq(a11);
+  a05=(a05*a12);
+  a23=(a23+a05);
+  a05=casadi_sq(a21);
+  a05=(a05*a12);
+  a23=(a23+a05);
+  a05=-2.;
+  a05=(a05*a11);
+  a05=(a05*a21);
+  a05=(a05*a12);
+  a12=cos(a16);
+  a12=(a05*a12);
+  a23=(a23+a12);
+  a23=(a10*a23);
+  a12=casadi_sq(a20);
+  a12=(a23-a12);
+  a21=(a10*a12);
+  a11=(a10*a07);
+  a06=(a07*a11);
+  a21=(a21-a06);
+  a08=(a08/a21);
+  a06=(a07*a20);
+  a06=(a06/a21);
+  a24=(a06/a21);
+  a25=(a20+a20);
+  a26=(a25*a07);
+  a27=(a10*a26);
+  a28=(a11*a19);
+  a29=(a10*a19);
+  a30=(a07*a29);
+  a28=(a28+a30);
+  a27=(a27+a28);
+  a28=(a24*a27);
+  a08=(a08+a28);
+  a28=(a04*a08);
+  a28=(a03*a28);
+  a12=(a12/a21);
+  a30=arg[1]? arg[1][11] : 0;
+  a31=(a12/a30);
+  a32=(a06+a31);
+  a28=(a28/a32);
+  a33=(a04*a06);
+  a33=(a33*a03);
+  a33=(a33/a32);
+  a33=(a33/a32);
+  a34=(a12/a21);
+  a35=(a34*a27);
+  a26=(a26/a21);
+  a35=(a35-a26);
+  a26=(a35/a30);
+  a08=(a08+a26);
+  a26=(a33*a08);
+  a28=(a28-a26);
+  a02=(a00-a02);
+  a26=(a04/a30);
+  a35=(a26*a35);
+  a35=(a02*a35);
+  a35=(a35/a32);
+  a12=(a26*a12);
+  a12=(a12*a02);
+  a12=(a12/a32);
+  a12=(a12/a32);
+  a36=(a12*a08);
+  a35=(a35-a36);
+  a28=(a28-a35);
+  if (res[0]!=0) res[0][3]=a28;
+  a09=(a22+a09);
+  a09=(a09/a21);
+  a28=(a20*a07);
+  a28=(a28/a21);
+  a35=(a28/a21);
+  a36=(a35*a27);
+  a09=(a09+a36);
+  a09=(a26*a09);
+  a09=(a02*a09);
+  a09=(a09/a32);
+  a36=(a26*a28);
+  a36=(a36*a02);
+  a36=(a36/a32);
+  a36=(a36/a32);
+  a37=(a36*a08);
+  a09=(a09-a37);
+  a23=(a23-a22);
+  a23=(a23/a21);
+  a22=(a23/a21);
+  a37=(a22*a27);
+  a38=(a07+a07);
+  a19=(a38*a19);
+  a19=(a19/a21);
+  a37=(a37-a19);
+  a37=(a04*a37);
+  a37=(a03*a37);
+  a37=(a37/a32);
+  a19=(a04*a23);
+  a19=(a19*a03);
+  a19=(a19/a32);
+  a19=(a19/a32);
+  a39=(a19*a08);
+  a37=(a37-a39);
+  a09=(a09-a37);
+  if (res[0]!=0) res[0][4]=a09;
+  a29=(a29/a21);
+  a09=(a11/a21);
+  a37=(a09/a21);
+  a39=(a37*a27);
+  a29=(a29+a39);
+  a29=(a29/a30);
+  a29=(a04*a29);
+  a29=(a02*a29);
+  a29=(a29/a32);
+  a39=(a09/a30);
+  a40=(a39*a04);
+  a40=(a40*a02);
+  a40=(a40/a32);
+  a40=(a40/a32);
+  a41=(a40*a08);
+  a29=(a29-a41);
+  a41=(a10*a20);
+  a41=(a41/a21);
+  a42=(a41/a21);
+  a27=(a42*a27);
+  a09=(a09+a27);
+  a09=(a04*a09);
+  a09=(a03*a09);
+  a09=(a09/a32);
+  a27=(a41*a04);
+  a27=(a27*a03);
+  a27=(a27/a32);
+  a27=(a27/a32);
+  a08=(a27*a08);
+  a09=(a09-a08);
+  a29=(a29-a09);
+  if (res[0]!=0) res[0][5]=a29;
+  a06=(a03*a06);
+  a06=(a06/a32);
+  a06=(a06+a00);
+  a31=(a02*a31);
+  a31=(a31/a32);
+  a06=(a06-a31);
+  if (res[0]!=0) res[0][6]=a06;
+  a28=(a28/a30);
+  a28=(a02*a28);
+  a28=(a28/a32);
+  a23=(a03*a23);
+  a23=(a23/a32);
+  a28=(a28-a23);
+  if (res[0]!=0) res[0][7]=a28;
+  a39=(a02*a39);
+  a39=(a39/a32);
+  a41=(a03*a41);
+  a41=(a41/a32);
+  a39=(a39-a41);
+  if (res[0]!=0) res[0][8]=a39;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a00;
+  a15=cos(a15);
+  a14=(a14*a15);
+  a18=(a18*a14);
+  a18=(a13*a18);
+  a20=(a20*a18);
+  a17=(a17*a14);
+  a13=(a13*a17);
+  a17=(a07*a13);
+  a20=(a20-a17);
+  a20=(a20/a21);
+  a25=(a25*a13);
+  a16=sin(a16);
+  a16=(a16*a14);
+  a05=(a05*a16);
+  a05=(a10*a05);
+  a25=(a25-a05);
+  a16=(a10*a25);
+  a11=(a11*a18);
+  a14=(a10*a18);
+  a07=(a07*a14);
+  a11=(a11+a07);
+  a16=(a16-a11);
+  a24=(a24*a16);
+  a24=(a20-a24);
+  a11=(a04*a24);
+  a11=(a03*a11);
+  a11=(a11/a32);
+  a25=(a25/a21);
+  a34=(a34*a16);
+  a25=(a25-a34);
+  a34=(a25/a30);
+  a24=(a24+a34);
+  a33=(a33*a24);
+  a11=(a11-a33);
+  a25=(a26*a25);
+  a25=(a02*a25);
+  a25=(a25/a32);
+  a12=(a12*a24);
+  a25=(a25-a12);
+  a11=(a11-a25);
+  if (res[0]!=0) res[0][11]=a11;
+  a38=(a38*a18);
+  a05=(a05+a38);
+  a05=(a05/a21);
+  a22=(a22*a16);
+  a05=(a05+a22);
+  a05=(a04*a05);
+  a05=(a03*a05);
+  a05=(a05/a32);
+  a19=(a19*a24);
+  a05=(a05+a19);
+  a35=(a35*a16);
+  a20=(a20-a35);
+  a26=(a26*a20);
+  a26=(a02*a26);
+  a26=(a26/a32);
+  a36=(a36*a24);
+  a26=(a26-a36);
+  a05=(a05+a26);
+  if (res[0]!=0) res[0][12]=a05;
+  a14=(a14/a21);
+  a37=(a37*a16);
+  a14=(a14-a37);
+  a14=(a14/a30);
+  a14=(a04*a14);
+  a02=(a02*a14);
+  a02=(a02/a32);
+  a40=(a40*a24);
+  a02=(a02-a40);
+  a10=(a10*a13);
+  a10=(a10/a21);
+  a42=(a42*a16);
+  a10=(a10+a42);
+  a04=(a04*a10);
+  a03=(a03*a04);
+  a03=(a03/a32);
+  a27=(a27*a24);
+  a03=(a03+a27);
+  a02=(a02+a03);
+  if (res[0]!=0) res[0][13]=a02;
+  if (res[0]!=0) res[0][14]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f247(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s19;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_slide_pos_jac:(x[7],p[16])->(dxplus_dx[7x7,15nz]) */
+static int casadi_f248(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][12] : 0;
+  a03=(a01+a02);
+  a04=arg[0]? arg[0][3] : 0;
+  a05=arg[1]? arg[1][3] : 0;
+  a06=arg[1]? arg[1][0] : 0;
+  a07=(a05*a06);
+  a08=arg[0]? arg[0][2] : 0;
+  a09=sin(a08);
+  a10=(a07*a09);
+  a11=arg[1]? arg[1][4] : 0;
+  a12=arg[1]? arg[1][1] : 0;
+  a13=(a11*a12);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=arg[0]? arg[0][6] : 0;
+  a16=sin(a15);
+  a16=(a14*a16);
+  a17=(a08+a16);
+  a18=sin(a17);
+  a19=(a13*a18);
+  a20=(a10-a19);
+  a21=arg[1]? arg[1][2] : 0;
+  a22=(a21*a12);
+  a09=(a22*a09);
+  a20=(a20+a09);
+  a19=(a19-a10);
+  a19=(a19-a09);
+  a09=(a20*a19);
+  a08=cos(a08);
+  a07=(a07*a08);
+  a17=cos(a17);
+  a10=(a13*a17);
+  a07=(a07-a10);
+  a22=(a22*a08);
+  a07=(a07+a22);
+  a22=casadi_sq(a07);
+  a08=(a09+a22);
+  a10=(a06+a12);
+  a23=arg[1]? arg[1][5] : 0;
+  a24=arg[1]? arg[1][6] : 0;
+  a23=(a23+a24);
+  a05=casadi_sq(a05);
+  a05=(a05*a06);
+  a23=(a23+a05);
+  a05=casadi_sq(a11);
+  a05=(a05*a12);
+  a23=(a23+a05);
+  a05=casadi_sq(a21);
+  a05=(a05*a12);
+  a23=(a23+a05);
+  a05=-2.;
+  a05=(a05*a11);
+  a05=(a05*a21);
+  a05=(a05*a12);
+  a12=cos(a16);
+  a12=(a05*a12);
+  a23=(a23+a12);
+  a23=(a10*a23);
+  a12=casadi_sq(a20);
+  a12=(a23-a12);
+  a21=(a10*a12);
+  a11=(a10*a07);
+  a06=(a07*a11);
+  a21=(a21-a06);
+  a08=(a08/a21);
+  a06=(a07*a20);
+  a06=(a06/a21);
+  a24=(a06/a21);
+  a25=(a20+a20);
+  a26=(a25*a07);
+  a27=(a10*a26);
+  a28=(a11*a19);
+  a29=(a10*a19);
+  a30=(a07*a29);
+  a28=(a28+a30);
+  a27=(a27+a28);
+  a28=(a24*a27);
+  a08=(a08+a28);
+  a28=(a04*a08);
+  a28=(a03*a28);
+  a12=(a12/a21);
+  a30=arg[1]? arg[1][11] : 0;
+  a31=(a12/a30);
+  a32=(a06+a31);
+  a28=(a28/a32);
+  a33=(a04*a06);
+  a33=(a33*a03);
+  a33=(a33/a32);
+  a33=(a33/a32);
+  a34=(a12/a21);
+  a35=(a34*a27);
+  a26=(a26/a21);
+  a35=(a35-a26);
+  a26=(a35/a30);
+  a08=(a08+a26);
+  a26=(a33*a08);
+  a28=(a28-a26);
+  a02=(a00-a02);
+  a26=(a04/a30);
+  a35=(a26*a35);
+  a35=(a02*a35);
+  a35=(a35/a32);
+  a12=(a26*a12);
+  a12=(a12*a02);
+  a12=(a12/a32);
+  a12=(a12/a32);
+  a36=(a12*a08);
+  a35=(a35-a36);
+  a28=(a28-a35);
+  if (res[0]!=0) res[0][3]=a28;
+  a09=(a22+a09);
+  a09=(a09/a21);
+  a28=(a20*a07);
+  a28=(a28/a21);
+  a35=(a28/a21);
+  a36=(a35*a27);
+  a09=(a09+a36);
+  a09=(a26*a09);
+  a09=(a02*a09);
+  a09=(a09/a32);
+  a36=(a26*a28);
+  a36=(a36*a02);
+  a36=(a36/a32);
+  a36=(a36/a32);
+  a37=(a36*a08);
+  a09=(a09-a37);
+  a23=(a23-a22);
+  a23=(a23/a21);
+  a22=(a23/a21);
+  a37=(a22*a27);
+  a38=(a07+a07);
+  a19=(a38*a19);
+  a19=(a19/a21);
+  a37=(a37-a19);
+  a37=(a04*a37);
+  a37=(a03*a37);
+  a37=(a37/a32);
+  a19=(a04*a23);
+  a19=(a19*a03);
+  a19=(a19/a32);
+  a19=(a19/a32);
+  a39=(a19*a08);
+  a37=(a37-a39);
+  a09=(a09-a37);
+  if (res[0]!=0) res[0][4]=a09;
+  a29=(a29/a21);
+  a09=(a11/a21);
+  a37=(a09/a21);
+  a39=(a37*a27);
+  a29=(a29+a39);
+  a29=(a29/a30);
+  a29=(a04*a29);
+  a29=(a02*a29);
+  a29=(a29/a32);
+  a39=(a09/a30);
+  a40=(a39*a04);
+  a40=(a40*a02);
+  a40=(a40/a32);
+  a40=(a40/a32);
+  a41=(a40*a08);
+  a29=(a29-a41);
+  a41=(a10*a20);
+  a41=(a41/a21);
+  a42=(a41/a21);
+  a27=(a42*a27);
+  a09=(a09+a27);
+  a09=(a04*a09);
+  a09=(a03*a09);
+  a09=(a09/a32);
+  a27=(a41*a04);
+  a27=(a27*a03);
+  a27=(a27/a32);
+  a27=(a27/a32);
+  a08=(a27*a08);
+  a09=(a09-a08);
+  a29=(a29-a09);
+  if (res[0]!=0) res[0][5]=a29;
+  a06=(a03*a06);
+  a06=(a06/a32);
+  a06=(a06+a00);
+  a31=(a02*a31);
+  a31=(a31/a32);
+  a06=(a06-a31);
+  if (res[0]!=0) res[0][6]=a06;
+  a28=(a28/a30);
+  a28=(a02*a28);
+  a28=(a28/a32);
+  a23=(a03*a23);
+  a23=(a23/a32);
+  a28=(a28-a23);
+  if (res[0]!=0) res[0][7]=a28;
+  a39=(a02*a39);
+  a39=(a39/a32);
+  a41=(a03*a41);
+  a41=(a41/a32);
+  a39=(a39-a41);
+  if (res[0]!=0) res[0][8]=a39;
+  if (res[0]!=0) res[0][9]=a01;
+  if (res[0]!=0) res[0][10]=a00;
+  a15=cos(a15);
+  a14=(a14*a15);
+  a18=(a18*a14);
+  a18=(a13*a18);
+  a20=(a20*a18);
+  a17=(a17*a14);
+  a13=(a13*a17);
+  a17=(a07*a13);
+  a20=(a20-a17);
+  a20=(a20/a21);
+  a25=(a25*a13);
+  a16=sin(a16);
+  a16=(a16*a14);
+  a05=(a05*a16);
+  a05=(a10*a05);
+  a25=(a25-a05);
+  a16=(a10*a25);
+  a11=(a11*a18);
+  a14=(a10*a18);
+  a07=(a07*a14);
+  a11=(a11+a07);
+  a16=(a16-a11);
+  a24=(a24*a16);
+  a24=(a20-a24);
+  a11=(a04*a24);
+  a11=(a03*a11);
+  a11=(a11/a32);
+  a25=(a25/a21);
+  a34=(a34*a16);
+  a25=(a25-a34);
+  a34=(a25/a30);
+  a24=(a24+a34);
+  a33=(a33*a24);
+  a11=(a11-a33);
+  a25=(a26*a25);
+  a25=(a02*a25);
+  a25=(a25/a32);
+  a12=(a12*a24);
+  a25=(a25-a12);
+  a11=(a11-a25);
+  if (res[0]!=0) res[0][11]=a11;
+  a38=(a38*a18);
+  a05=(a05+a38);
+  a05=(a05/a21);
+  a22=(a22*a16);
+  a05=(a05+a22);
+  a05=(a04*a05);
+  a05=(a03*a05);
+  a05=(a05/a32);
+  a19=(a19*a24);
+  a05=(a05+a19);
+  a35=(a35*a16);
+  a20=(a20-a35);
+  a26=(a26*a20);
+  a26=(a02*a26);
+  a26=(a26/a32);
+  a36=(a36*a24);
+  a26=(a26-a36);
+  a05=(a05+a26);
+  if (res[0]!=0) res[0][12]=a05;
+  a14=(a14/a21);
+  a37=(a37*a16);
+  a14=(a14-a37);
+  a14=(a14/a30);
+  a14=(a04*a14);
+  a02=(a02*a14);
+  a02=(a02/a32);
+  a40=(a40*a24);
+  a02=(a02-a40);
+  a10=(a10*a13);
+  a10=(a10/a21);
+  a42=(a42*a16);
+  a10=(a10+a42);
+  a04=(a04*a10);
+  a03=(a03*a04);
+  a03=(a03/a32);
+  a27=(a27*a24);
+  a03=(a03+a27);
+  a02=(a02+a03);
+  if (res[0]!=0) res[0][13]=a02;
+  if (res[0]!=0) res[0][14]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f248(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_slide_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_slide_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_slide_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_slide_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_slide_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s19;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_stick_c:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f249(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a11=cos(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=sin(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a09=(a00+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a08=(a08-a11);
+  a07=(a07*a02);
+  a01=(a07*a01);
+  a08=(a08+a01);
+  a01=casadi_sq(a08);
+  a01=(a04-a01);
+  a02=(a03*a01);
+  a00=cos(a00);
+  a05=(a05*a00);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a02=(a02-a00);
+  a01=(a01/a02);
+  a00=1.;
+  a06=arg[1]? arg[1][12] : 0;
+  a00=(a00+a06);
+  a06=(a01*a00);
+  a09=arg[0]? arg[0][4] : 0;
+  a11=arg[1]? arg[1][11] : 0;
+  a12=(a09/a11);
+  a13=casadi_sq(a05);
+  a04=(a04-a13);
+  a04=(a04/a02);
+  a13=(a05*a08);
+  a13=(a13/a02);
+  a14=(a13/a11);
+  a15=casadi_sign(a09);
+  a14=(a14*a15);
+  a14=(a04+a14);
+  a12=(a12/a14);
+  a12=(a12*a15);
+  a14=(a09/a14);
+  a11=(a01/a11);
+  a16=(a13*a15);
+  a11=(a11+a16);
+  a11=(a14*a11);
+  a11=(a11*a15);
+  a16=arg[0]? arg[0][3] : 0;
+  a11=(a11-a16);
+  a11=(a04*a11);
+  a01=(a01*a04);
+  a17=casadi_sq(a13);
+  a01=(a01-a17);
+  a11=(a11/a01);
+  a11=(a12-a11);
+  a06=(a06*a11);
+  a01=(a13/a04);
+  a17=(a00*a11);
+  a17=(a17-a12);
+  a01=(a01*a17);
+  a15=casadi_sq(a15);
+  a14=(a14*a15);
+  a01=(a01-a14);
+  a13=(a13*a01);
+  a16=(a16+a13);
+  a06=(a06-a16);
+  if (res[0]!=0) res[0][3]=a06;
+  a04=(a04*a01);
+  a09=(a09+a04);
+  a05=(a08*a05);
+  a05=(a05/a02);
+  a05=(a05*a00);
+  a05=(a05*a11);
+  a09=(a09-a05);
+  if (res[0]!=0) res[0][4]=a09;
+  a03=(a03*a08);
+  a03=(a03/a02);
+  a03=(a03*a01);
+  a01=arg[0]? arg[0][5] : 0;
+  a03=(a03-a01);
+  a07=(a07/a02);
+  a07=(a07*a00);
+  a07=(a07*a11);
+  a03=(a03-a07);
+  if (res[0]!=0) res[0][5]=a03;
+  a03=3.1415926535897931e+00;
+  a03=(a03+a10);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f249(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_c_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_c_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_stick_c_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_c_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_c_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_c_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_c_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_stick_c_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f250(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a11=cos(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=sin(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a09=(a00+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a08=(a08-a11);
+  a07=(a07*a02);
+  a01=(a07*a01);
+  a08=(a08+a01);
+  a01=casadi_sq(a08);
+  a01=(a04-a01);
+  a02=(a03*a01);
+  a00=cos(a00);
+  a05=(a05*a00);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a02=(a02-a00);
+  a01=(a01/a02);
+  a00=1.;
+  a06=arg[1]? arg[1][12] : 0;
+  a00=(a00+a06);
+  a06=(a01*a00);
+  a09=arg[0]? arg[0][4] : 0;
+  a11=arg[1]? arg[1][11] : 0;
+  a12=(a09/a11);
+  a13=casadi_sq(a05);
+  a04=(a04-a13);
+  a04=(a04/a02);
+  a13=(a05*a08);
+  a13=(a13/a02);
+  a14=(a13/a11);
+  a15=casadi_sign(a09);
+  a14=(a14*a15);
+  a14=(a04+a14);
+  a12=(a12/a14);
+  a12=(a12*a15);
+  a14=(a09/a14);
+  a11=(a01/a11);
+  a16=(a13*a15);
+  a11=(a11+a16);
+  a11=(a14*a11);
+  a11=(a11*a15);
+  a16=arg[0]? arg[0][3] : 0;
+  a11=(a11-a16);
+  a11=(a04*a11);
+  a01=(a01*a04);
+  a17=casadi_sq(a13);
+  a01=(a01-a17);
+  a11=(a11/a01);
+  a11=(a12-a11);
+  a06=(a06*a11);
+  a01=(a13/a04);
+  a17=(a00*a11);
+  a17=(a17-a12);
+  a01=(a01*a17);
+  a15=casadi_sq(a15);
+  a14=(a14*a15);
+  a01=(a01-a14);
+  a13=(a13*a01);
+  a16=(a16+a13);
+  a06=(a06-a16);
+  if (res[0]!=0) res[0][3]=a06;
+  a04=(a04*a01);
+  a09=(a09+a04);
+  a05=(a08*a05);
+  a05=(a05/a02);
+  a05=(a05*a00);
+  a05=(a05*a11);
+  a09=(a09-a05);
+  if (res[0]!=0) res[0][4]=a09;
+  a03=(a03*a08);
+  a03=(a03/a02);
+  a03=(a03*a01);
+  a01=arg[0]? arg[0][5] : 0;
+  a03=(a03-a01);
+  a07=(a07/a02);
+  a07=(a07*a00);
+  a07=(a07*a11);
+  a03=(a03-a07);
+  if (res[0]!=0) res[0][5]=a03;
+  a03=3.1415926535897931e+00;
+  a03=(a03+a10);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f250(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_c_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_c_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_stick_c_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_c_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_c_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_c_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_c_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_stick_c_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f251(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=arg[1]? arg[1][11] : 0;
+  a04=(a02/a03);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=arg[1]? arg[1][1] : 0;
+  a07=(a05+a06);
+  a08=arg[1]? arg[1][5] : 0;
+  a09=arg[1]? arg[1][6] : 0;
+  a08=(a08+a09);
+  a09=arg[1]? arg[1][3] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a08=(a08+a10);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a08=(a08+a11);
+  a11=arg[1]? arg[1][2] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a06);
+  a08=(a08+a12);
+  a12=-2.;
+  a12=(a12*a10);
+  a12=(a12*a11);
+  a12=(a12*a06);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a15=(a13*a15);
+  a16=cos(a15);
+  a16=(a12*a16);
+  a08=(a08+a16);
+  a08=(a07*a08);
+  a09=(a09*a05);
+  a05=arg[0]? arg[0][2] : 0;
+  a16=cos(a05);
+  a17=(a09*a16);
+  a10=(a10*a06);
+  a18=(a05+a15);
+  a19=cos(a18);
+  a20=(a10*a19);
+  a17=(a17-a20);
+  a11=(a11*a06);
+  a16=(a11*a16);
+  a17=(a17+a16);
+  a16=casadi_sq(a17);
+  a06=(a08-a16);
+  a05=sin(a05);
+  a09=(a09*a05);
+  a18=sin(a18);
+  a20=(a10*a18);
+  a21=(a09-a20);
+  a11=(a11*a05);
+  a21=(a21+a11);
+  a05=casadi_sq(a21);
+  a08=(a08-a05);
+  a05=(a07*a08);
+  a22=(a07*a17);
+  a23=(a17*a22);
+  a05=(a05-a23);
+  a06=(a06/a05);
+  a23=(a17*a21);
+  a23=(a23/a05);
+  a24=(a23/a03);
+  a25=casadi_sign(a02);
+  a24=(a24*a25);
+  a24=(a06+a24);
+  a04=(a04/a24);
+  a26=(a04*a25);
+  a02=(a02/a24);
+  a08=(a08/a05);
+  a27=(a08/a03);
+  a28=(a23*a25);
+  a27=(a27+a28);
+  a28=(a02*a27);
+  a28=(a28*a25);
+  a29=arg[0]? arg[0][3] : 0;
+  a28=(a28-a29);
+  a29=(a06*a28);
+  a30=(a08*a06);
+  a31=casadi_sq(a23);
+  a30=(a30-a31);
+  a29=(a29/a30);
+  a31=(a26-a29);
+  a32=arg[1]? arg[1][12] : 0;
+  a32=(a01+a32);
+  a33=(a08/a05);
+  a34=(a21+a21);
+  a35=(a34*a17);
+  a36=(a07*a35);
+  a20=(a20-a09);
+  a20=(a20-a11);
+  a11=(a22*a20);
+  a09=(a07*a20);
+  a37=(a17*a09);
+  a11=(a11+a37);
+  a36=(a36+a11);
+  a11=(a33*a36);
+  a35=(a35/a05);
+  a11=(a11-a35);
+  a35=(a32*a11);
+  a35=(a31*a35);
+  a37=(a08*a32);
+  a04=(a04/a24);
+  a38=(a06/a05);
+  a39=(a38*a36);
+  a40=(a17+a17);
+  a41=(a40*a20);
+  a41=(a41/a05);
+  a39=(a39-a41);
+  a20=(a21*a20);
+  a41=(a20+a16);
+  a41=(a41/a05);
+  a42=(a23/a05);
+  a43=(a42*a36);
+  a41=(a41+a43);
+  a43=(a41/a03);
+  a43=(a25*a43);
+  a43=(a39+a43);
+  a44=(a04*a43);
+  a44=(a25*a44);
+  a45=(a28*a39);
+  a46=(a11/a03);
+  a47=(a25*a41);
+  a46=(a46+a47);
+  a46=(a02*a46);
+  a47=(a02/a24);
+  a43=(a47*a43);
+  a48=(a27*a43);
+  a46=(a46-a48);
+  a46=(a25*a46);
+  a46=(a06*a46);
+  a45=(a45+a46);
+  a45=(a45/a30);
+  a29=(a29/a30);
+  a11=(a06*a11);
+  a46=(a08*a39);
+  a11=(a11+a46);
+  a46=(a23+a23);
+  a48=(a46*a41);
+  a11=(a11-a48);
+  a11=(a29*a11);
+  a45=(a45-a11);
+  a45=(a44+a45);
+  a11=(a37*a45);
+  a35=(a35-a11);
+  a11=(a23/a06);
+  a48=(a32*a31);
+  a48=(a48-a26);
+  a26=(a11*a48);
+  a49=casadi_sq(a25);
+  a50=(a02*a49);
+  a26=(a26-a50);
+  a50=(a26*a41);
+  a41=(a41/a06);
+  a51=(a11/a06);
+  a52=(a51*a39);
+  a41=(a41-a52);
+  a41=(a48*a41);
+  a52=(a32*a45);
+  a44=(a44-a52);
+  a44=(a11*a44);
+  a41=(a41+a44);
+  a43=(a49*a43);
+  a41=(a41+a43);
+  a43=(a23*a41);
+  a50=(a50+a43);
+  a35=(a35-a50);
+  if (res[0]!=0) res[0][3]=a35;
+  a39=(a26*a39);
+  a35=(a06*a41);
+  a39=(a39+a35);
+  a16=(a16+a20);
+  a16=(a16/a05);
+  a20=(a21*a17);
+  a20=(a20/a05);
+  a35=(a20/a05);
+  a50=(a35*a36);
+  a16=(a16+a50);
+  a16=(a32*a16);
+  a16=(a31*a16);
+  a20=(a20*a32);
+  a50=(a20*a45);
+  a16=(a16-a50);
+  a39=(a39-a16);
+  if (res[0]!=0) res[0][4]=a39;
+  a39=(a22/a05);
+  a16=(a07*a21);
+  a16=(a16/a05);
+  a50=(a16/a05);
+  a43=(a50*a36);
+  a43=(a39+a43);
+  a43=(a26*a43);
+  a41=(a16*a41);
+  a43=(a43+a41);
+  a09=(a09/a05);
+  a41=(a39/a05);
+  a36=(a41*a36);
+  a09=(a09+a36);
+  a09=(a32*a09);
+  a09=(a31*a09);
+  a39=(a39*a32);
+  a45=(a39*a45);
+  a09=(a09-a45);
+  a43=(a43-a09);
+  if (res[0]!=0) res[0][5]=a43;
+  a43=(a06/a30);
+  a09=(a37*a43);
+  a45=(a32*a43);
+  a45=(a11*a45);
+  a36=(a23*a45);
+  a36=(a01+a36);
+  a09=(a09-a36);
+  if (res[0]!=0) res[0][6]=a09;
+  a09=(a06*a45);
+  a36=(a20*a43);
+  a09=(a09-a36);
+  if (res[0]!=0) res[0][7]=a09;
+  a45=(a16*a45);
+  a43=(a39*a43);
+  a45=(a45-a43);
+  if (res[0]!=0) res[0][8]=a45;
+  a45=(1./a24);
+  a45=(a45/a03);
+  a45=(a25*a45);
+  a43=(a27/a24);
+  a43=(a25*a43);
+  a43=(a06*a43);
+  a43=(a43/a30);
+  a43=(a45-a43);
+  a09=(a37*a43);
+  a36=(a32*a43);
+  a36=(a36-a45);
+  a36=(a11*a36);
+  a24=(a49/a24);
+  a36=(a36-a24);
+  a24=(a23*a36);
+  a09=(a09-a24);
+  if (res[0]!=0) res[0][9]=a09;
+  a09=(a06*a36);
+  a09=(a01+a09);
+  a24=(a20*a43);
+  a09=(a09-a24);
+  if (res[0]!=0) res[0][10]=a09;
+  a36=(a16*a36);
+  a43=(a39*a43);
+  a36=(a36-a43);
+  if (res[0]!=0) res[0][11]=a36;
+  if (res[0]!=0) res[0][12]=a00;
+  a14=cos(a14);
+  a13=(a13*a14);
+  a19=(a19*a13);
+  a19=(a10*a19);
+  a34=(a34*a19);
+  a15=sin(a15);
+  a15=(a15*a13);
+  a12=(a12*a15);
+  a12=(a07*a12);
+  a34=(a34-a12);
+  a15=(a34/a05);
+  a34=(a07*a34);
+  a18=(a18*a13);
+  a10=(a10*a18);
+  a22=(a22*a10);
+  a18=(a07*a10);
+  a13=(a17*a18);
+  a22=(a22+a13);
+  a34=(a34-a22);
+  a33=(a33*a34);
+  a15=(a15-a33);
+  a33=(a32*a15);
+  a33=(a31*a33);
+  a21=(a21*a10);
+  a17=(a17*a19);
+  a21=(a21-a17);
+  a21=(a21/a05);
+  a42=(a42*a34);
+  a42=(a21-a42);
+  a17=(a42/a03);
+  a17=(a25*a17);
+  a40=(a40*a10);
+  a12=(a12+a40);
+  a12=(a12/a05);
+  a38=(a38*a34);
+  a12=(a12+a38);
+  a17=(a17-a12);
+  a04=(a04*a17);
+  a04=(a25*a04);
+  a03=(a15/a03);
+  a38=(a25*a42);
+  a03=(a03+a38);
+  a02=(a02*a03);
+  a47=(a47*a17);
+  a27=(a27*a47);
+  a02=(a02-a27);
+  a25=(a25*a02);
+  a25=(a06*a25);
+  a28=(a28*a12);
+  a25=(a25-a28);
+  a25=(a25/a30);
+  a15=(a06*a15);
+  a08=(a08*a12);
+  a15=(a15-a08);
+  a46=(a46*a42);
+  a15=(a15-a46);
+  a29=(a29*a15);
+  a25=(a25-a29);
+  a25=(a04+a25);
+  a37=(a37*a25);
+  a33=(a33-a37);
+  a37=(a26*a42);
+  a42=(a42/a06);
+  a51=(a51*a12);
+  a42=(a42+a51);
+  a48=(a48*a42);
+  a42=(a32*a25);
+  a04=(a04-a42);
+  a11=(a11*a04);
+  a48=(a48+a11);
+  a49=(a49*a47);
+  a48=(a48+a49);
+  a23=(a23*a48);
+  a37=(a37+a23);
+  a33=(a33-a37);
+  if (res[0]!=0) res[0][13]=a33;
+  a06=(a06*a48);
+  a12=(a26*a12);
+  a06=(a06-a12);
+  a35=(a35*a34);
+  a21=(a21-a35);
+  a21=(a32*a21);
+  a21=(a31*a21);
+  a20=(a20*a25);
+  a21=(a21-a20);
+  a06=(a06-a21);
+  if (res[0]!=0) res[0][14]=a06;
+  a16=(a16*a48);
+  a07=(a07*a19);
+  a07=(a07/a05);
+  a50=(a50*a34);
+  a07=(a07+a50);
+  a26=(a26*a07);
+  a16=(a16-a26);
+  a18=(a18/a05);
+  a41=(a41*a34);
+  a18=(a18-a41);
+  a32=(a32*a18);
+  a31=(a31*a32);
+  a39=(a39*a25);
+  a31=(a31-a39);
+  a16=(a16-a31);
+  if (res[0]!=0) res[0][15]=a16;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f251(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_stick_c_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_c_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_c_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_c_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_c_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_stick_c_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f252(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=arg[1]? arg[1][11] : 0;
+  a04=(a02/a03);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=arg[1]? arg[1][1] : 0;
+  a07=(a05+a06);
+  a08=arg[1]? arg[1][5] : 0;
+  a09=arg[1]? arg[1][6] : 0;
+  a08=(a08+a09);
+  a09=arg[1]? arg[1][3] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a08=(a08+a10);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a08=(a08+a11);
+  a11=arg[1]? arg[1][2] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a06);
+  a08=(a08+a12);
+  a12=-2.;
+  a12=(a12*a10);
+  a12=(a12*a11);
+  a12=(a12*a06);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a15=(a13*a15);
+  a16=cos(a15);
+  a16=(a12*a16);
+  a08=(a08+a16);
+  a08=(a07*a08);
+  a09=(a09*a05);
+  a05=arg[0]? arg[0][2] : 0;
+  a16=cos(a05);
+  a17=(a09*a16);
+  a10=(a10*a06);
+  a18=(a05+a15);
+  a19=cos(a18);
+  a20=(a10*a19);
+  a17=(a17-a20);
+  a11=(a11*a06);
+  a16=(a11*a16);
+  a17=(a17+a16);
+  a16=casadi_sq(a17);
+  a06=(a08-a16);
+  a05=sin(a05);
+  a09=(a09*a05);
+  a18=sin(a18);
+  a20=(a10*a18);
+  a21=(a09-a20);
+  a11=(a11*a05);
+  a21=(a21+a11);
+  a05=casadi_sq(a21);
+  a08=(a08-a05);
+  a05=(a07*a08);
+  a22=(a07*a17);
+  a23=(a17*a22);
+  a05=(a05-a23);
+  a06=(a06/a05);
+  a23=(a17*a21);
+  a23=(a23/a05);
+  a24=(a23/a03);
+  a25=casadi_sign(a02);
+  a24=(a24*a25);
+  a24=(a06+a24);
+  a04=(a04/a24);
+  a26=(a04*a25);
+  a02=(a02/a24);
+  a08=(a08/a05);
+  a27=(a08/a03);
+  a28=(a23*a25);
+  a27=(a27+a28);
+  a28=(a02*a27);
+  a28=(a28*a25);
+  a29=arg[0]? arg[0][3] : 0;
+  a28=(a28-a29);
+  a29=(a06*a28);
+  a30=(a08*a06);
+  a31=casadi_sq(a23);
+  a30=(a30-a31);
+  a29=(a29/a30);
+  a31=(a26-a29);
+  a32=arg[1]? arg[1][12] : 0;
+  a32=(a01+a32);
+  a33=(a08/a05);
+  a34=(a21+a21);
+  a35=(a34*a17);
+  a36=(a07*a35);
+  a20=(a20-a09);
+  a20=(a20-a11);
+  a11=(a22*a20);
+  a09=(a07*a20);
+  a37=(a17*a09);
+  a11=(a11+a37);
+  a36=(a36+a11);
+  a11=(a33*a36);
+  a35=(a35/a05);
+  a11=(a11-a35);
+  a35=(a32*a11);
+  a35=(a31*a35);
+  a37=(a08*a32);
+  a04=(a04/a24);
+  a38=(a06/a05);
+  a39=(a38*a36);
+  a40=(a17+a17);
+  a41=(a40*a20);
+  a41=(a41/a05);
+  a39=(a39-a41);
+  a20=(a21*a20);
+  a41=(a20+a16);
+  a41=(a41/a05);
+  a42=(a23/a05);
+  a43=(a42*a36);
+  a41=(a41+a43);
+  a43=(a41/a03);
+  a43=(a25*a43);
+  a43=(a39+a43);
+  a44=(a04*a43);
+  a44=(a25*a44);
+  a45=(a28*a39);
+  a46=(a11/a03);
+  a47=(a25*a41);
+  a46=(a46+a47);
+  a46=(a02*a46);
+  a47=(a02/a24);
+  a43=(a47*a43);
+  a48=(a27*a43);
+  a46=(a46-a48);
+  a46=(a25*a46);
+  a46=(a06*a46);
+  a45=(a45+a46);
+  a45=(a45/a30);
+  a29=(a29/a30);
+  a11=(a06*a11);
+  a46=(a08*a39);
+  a11=(a11+a46);
+  a46=(a23+a23);
+  a48=(a46*a41);
+  a11=(a11-a48);
+  a11=(a29*a11);
+  a45=(a45-a11);
+  a45=(a44+a45);
+  a11=(a37*a45);
+  a35=(a35-a11);
+  a11=(a23/a06);
+  a48=(a32*a31);
+  a48=(a48-a26);
+  a26=(a11*a48);
+  a49=casadi_sq(a25);
+  a50=(a02*a49);
+  a26=(a26-a50);
+  a50=(a26*a41);
+  a41=(a41/a06);
+  a51=(a11/a06);
+  a52=(a51*a39);
+  a41=(a41-a52);
+  a41=(a48*a41);
+  a52=(a32*a45);
+  a44=(a44-a52);
+  a44=(a11*a44);
+  a41=(a41+a44);
+  a43=(a49*a43);
+  a41=(a41+a43);
+  a43=(a23*a41);
+  a50=(a50+a43);
+  a35=(a35-a50);
+  if (res[0]!=0) res[0][3]=a35;
+  a39=(a26*a39);
+  a35=(a06*a41);
+  a39=(a39+a35);
+  a16=(a16+a20);
+  a16=(a16/a05);
+  a20=(a21*a17);
+  a20=(a20/a05);
+  a35=(a20/a05);
+  a50=(a35*a36);
+  a16=(a16+a50);
+  a16=(a32*a16);
+  a16=(a31*a16);
+  a20=(a20*a32);
+  a50=(a20*a45);
+  a16=(a16-a50);
+  a39=(a39-a16);
+  if (res[0]!=0) res[0][4]=a39;
+  a39=(a22/a05);
+  a16=(a07*a21);
+  a16=(a16/a05);
+  a50=(a16/a05);
+  a43=(a50*a36);
+  a43=(a39+a43);
+  a43=(a26*a43);
+  a41=(a16*a41);
+  a43=(a43+a41);
+  a09=(a09/a05);
+  a41=(a39/a05);
+  a36=(a41*a36);
+  a09=(a09+a36);
+  a09=(a32*a09);
+  a09=(a31*a09);
+  a39=(a39*a32);
+  a45=(a39*a45);
+  a09=(a09-a45);
+  a43=(a43-a09);
+  if (res[0]!=0) res[0][5]=a43;
+  a43=(a06/a30);
+  a09=(a37*a43);
+  a45=(a32*a43);
+  a45=(a11*a45);
+  a36=(a23*a45);
+  a36=(a01+a36);
+  a09=(a09-a36);
+  if (res[0]!=0) res[0][6]=a09;
+  a09=(a06*a45);
+  a36=(a20*a43);
+  a09=(a09-a36);
+  if (res[0]!=0) res[0][7]=a09;
+  a45=(a16*a45);
+  a43=(a39*a43);
+  a45=(a45-a43);
+  if (res[0]!=0) res[0][8]=a45;
+  a45=(1./a24);
+  a45=(a45/a03);
+  a45=(a25*a45);
+  a43=(a27/a24);
+  a43=(a25*a43);
+  a43=(a06*a43);
+  a43=(a43/a30);
+  a43=(a45-a43);
+  a09=(a37*a43);
+  a36=(a32*a43);
+  a36=(a36-a45);
+  a36=(a11*a36);
+  a24=(a49/a24);
+  a36=(a36-a24);
+  a24=(a23*a36);
+  a09=(a09-a24);
+  if (res[0]!=0) res[0][9]=a09;
+  a09=(a06*a36);
+  a09=(a01+a09);
+  a24=(a20*a43);
+  a09=(a09-a24);
+  if (res[0]!=0) res[0][10]=a09;
+  a36=(a16*a36);
+  a43=(a39*a43);
+  a36=(a36-a43);
+  if (res[0]!=0) res[0][11]=a36;
+  if (res[0]!=0) res[0][12]=a00;
+  a14=cos(a14);
+  a13=(a13*a14);
+  a19=(a19*a13);
+  a19=(a10*a19);
+  a34=(a34*a19);
+  a15=sin(a15);
+  a15=(a15*a13);
+  a12=(a12*a15);
+  a12=(a07*a12);
+  a34=(a34-a12);
+  a15=(a34/a05);
+  a34=(a07*a34);
+  a18=(a18*a13);
+  a10=(a10*a18);
+  a22=(a22*a10);
+  a18=(a07*a10);
+  a13=(a17*a18);
+  a22=(a22+a13);
+  a34=(a34-a22);
+  a33=(a33*a34);
+  a15=(a15-a33);
+  a33=(a32*a15);
+  a33=(a31*a33);
+  a21=(a21*a10);
+  a17=(a17*a19);
+  a21=(a21-a17);
+  a21=(a21/a05);
+  a42=(a42*a34);
+  a42=(a21-a42);
+  a17=(a42/a03);
+  a17=(a25*a17);
+  a40=(a40*a10);
+  a12=(a12+a40);
+  a12=(a12/a05);
+  a38=(a38*a34);
+  a12=(a12+a38);
+  a17=(a17-a12);
+  a04=(a04*a17);
+  a04=(a25*a04);
+  a03=(a15/a03);
+  a38=(a25*a42);
+  a03=(a03+a38);
+  a02=(a02*a03);
+  a47=(a47*a17);
+  a27=(a27*a47);
+  a02=(a02-a27);
+  a25=(a25*a02);
+  a25=(a06*a25);
+  a28=(a28*a12);
+  a25=(a25-a28);
+  a25=(a25/a30);
+  a15=(a06*a15);
+  a08=(a08*a12);
+  a15=(a15-a08);
+  a46=(a46*a42);
+  a15=(a15-a46);
+  a29=(a29*a15);
+  a25=(a25-a29);
+  a25=(a04+a25);
+  a37=(a37*a25);
+  a33=(a33-a37);
+  a37=(a26*a42);
+  a42=(a42/a06);
+  a51=(a51*a12);
+  a42=(a42+a51);
+  a48=(a48*a42);
+  a42=(a32*a25);
+  a04=(a04-a42);
+  a11=(a11*a04);
+  a48=(a48+a11);
+  a49=(a49*a47);
+  a48=(a48+a49);
+  a23=(a23*a48);
+  a37=(a37+a23);
+  a33=(a33-a37);
+  if (res[0]!=0) res[0][13]=a33;
+  a06=(a06*a48);
+  a12=(a26*a12);
+  a06=(a06-a12);
+  a35=(a35*a34);
+  a21=(a21-a35);
+  a21=(a32*a21);
+  a21=(a31*a21);
+  a20=(a20*a25);
+  a21=(a21-a20);
+  a06=(a06-a21);
+  if (res[0]!=0) res[0][14]=a06;
+  a16=(a16*a48);
+  a07=(a07*a19);
+  a07=(a07/a05);
+  a50=(a50*a34);
+  a07=(a07+a50);
+  a26=(a26*a07);
+  a16=(a16-a26);
+  a18=(a18/a05);
+  a41=(a41*a34);
+  a18=(a18-a41);
+  a32=(a32*a18);
+  a31=(a31*a32);
+  a39=(a39*a25);
+  a31=(a31-a39);
+  a16=(a16-a31);
+  if (res[0]!=0) res[0][15]=a16;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f252(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_c_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_c_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_c_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_stick_c_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_c_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_c_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_c_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_c_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_stick_r:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f253(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][11] : 0;
+  a03=(a01/a02);
+  a04=arg[1]? arg[1][0] : 0;
+  a05=arg[1]? arg[1][1] : 0;
+  a06=(a04+a05);
+  a07=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a07=(a07+a08);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a07=(a07+a09);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a07=(a07+a10);
+  a10=arg[1]? arg[1][2] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a05);
+  a07=(a07+a11);
+  a11=-2.;
+  a11=(a11*a09);
+  a11=(a11*a10);
+  a11=(a11*a05);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a14=sin(a13);
+  a12=(a12*a14);
+  a14=cos(a12);
+  a11=(a11*a14);
+  a07=(a07+a11);
+  a07=(a06*a07);
+  a08=(a08*a04);
+  a04=sin(a00);
+  a11=(a08*a04);
+  a09=(a09*a05);
+  a12=(a00+a12);
+  a14=sin(a12);
+  a14=(a09*a14);
+  a11=(a11-a14);
+  a10=(a10*a05);
+  a04=(a10*a04);
+  a11=(a11+a04);
+  a04=casadi_sq(a11);
+  a04=(a07-a04);
+  a05=(a06*a04);
+  a00=cos(a00);
+  a08=(a08*a00);
+  a12=cos(a12);
+  a09=(a09*a12);
+  a08=(a08-a09);
+  a10=(a10*a00);
+  a08=(a08+a10);
+  a10=(a06*a08);
+  a00=(a08*a10);
+  a05=(a05-a00);
+  a04=(a04/a05);
+  a00=(a03*a04);
+  a09=1.;
+  a12=arg[1]? arg[1][12] : 0;
+  a09=(a09+a12);
+  a00=(a00*a09);
+  a04=(a04/a02);
+  a12=(a08*a11);
+  a12=(a12/a05);
+  a14=arg[0]? arg[0][4] : 0;
+  a15=casadi_sign(a14);
+  a16=(a12*a15);
+  a04=(a04+a16);
+  a00=(a00/a04);
+  a16=casadi_sq(a08);
+  a07=(a07-a16);
+  a07=(a07/a05);
+  a16=(a12/a07);
+  a17=(a03*a09);
+  a17=(a17/a04);
+  a18=(a14/a02);
+  a19=(a12/a02);
+  a19=(a19*a15);
+  a19=(a07+a19);
+  a18=(a18/a19);
+  a18=(a18*a15);
+  a17=(a17-a18);
+  a16=(a16*a17);
+  a19=(a14/a19);
+  a15=casadi_sq(a15);
+  a19=(a19*a15);
+  a16=(a16-a19);
+  a12=(a12*a16);
+  a12=(a01+a12);
+  a00=(a00-a12);
+  if (res[0]!=0) res[0][3]=a00;
+  a07=(a07*a16);
+  a14=(a14+a07);
+  a08=(a11*a08);
+  a08=(a08/a05);
+  a03=(a03*a08);
+  a03=(a03*a09);
+  a03=(a03/a04);
+  a14=(a14-a03);
+  if (res[0]!=0) res[0][4]=a14;
+  a06=(a06*a11);
+  a06=(a06/a05);
+  a06=(a06*a16);
+  a16=arg[0]? arg[0][5] : 0;
+  a06=(a06-a16);
+  a10=(a10/a05);
+  a10=(a10/a02);
+  a10=(a10*a01);
+  a10=(a10*a09);
+  a10=(a10/a04);
+  a06=(a06-a10);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=3.1415926535897931e+00;
+  a06=(a06+a13);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f253(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_r_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_r_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_stick_r_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_r_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_r_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_r_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_r_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_stick_r_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f254(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=arg[1]? arg[1][11] : 0;
+  a03=(a01/a02);
+  a04=arg[1]? arg[1][0] : 0;
+  a05=arg[1]? arg[1][1] : 0;
+  a06=(a04+a05);
+  a07=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a07=(a07+a08);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a07=(a07+a09);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a07=(a07+a10);
+  a10=arg[1]? arg[1][2] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a05);
+  a07=(a07+a11);
+  a11=-2.;
+  a11=(a11*a09);
+  a11=(a11*a10);
+  a11=(a11*a05);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a14=sin(a13);
+  a12=(a12*a14);
+  a14=cos(a12);
+  a11=(a11*a14);
+  a07=(a07+a11);
+  a07=(a06*a07);
+  a08=(a08*a04);
+  a04=sin(a00);
+  a11=(a08*a04);
+  a09=(a09*a05);
+  a12=(a00+a12);
+  a14=sin(a12);
+  a14=(a09*a14);
+  a11=(a11-a14);
+  a10=(a10*a05);
+  a04=(a10*a04);
+  a11=(a11+a04);
+  a04=casadi_sq(a11);
+  a04=(a07-a04);
+  a05=(a06*a04);
+  a00=cos(a00);
+  a08=(a08*a00);
+  a12=cos(a12);
+  a09=(a09*a12);
+  a08=(a08-a09);
+  a10=(a10*a00);
+  a08=(a08+a10);
+  a10=(a06*a08);
+  a00=(a08*a10);
+  a05=(a05-a00);
+  a04=(a04/a05);
+  a00=(a03*a04);
+  a09=1.;
+  a12=arg[1]? arg[1][12] : 0;
+  a09=(a09+a12);
+  a00=(a00*a09);
+  a04=(a04/a02);
+  a12=(a08*a11);
+  a12=(a12/a05);
+  a14=arg[0]? arg[0][4] : 0;
+  a15=casadi_sign(a14);
+  a16=(a12*a15);
+  a04=(a04+a16);
+  a00=(a00/a04);
+  a16=casadi_sq(a08);
+  a07=(a07-a16);
+  a07=(a07/a05);
+  a16=(a12/a07);
+  a17=(a03*a09);
+  a17=(a17/a04);
+  a18=(a14/a02);
+  a19=(a12/a02);
+  a19=(a19*a15);
+  a19=(a07+a19);
+  a18=(a18/a19);
+  a18=(a18*a15);
+  a17=(a17-a18);
+  a16=(a16*a17);
+  a19=(a14/a19);
+  a15=casadi_sq(a15);
+  a19=(a19*a15);
+  a16=(a16-a19);
+  a12=(a12*a16);
+  a12=(a01+a12);
+  a00=(a00-a12);
+  if (res[0]!=0) res[0][3]=a00;
+  a07=(a07*a16);
+  a14=(a14+a07);
+  a08=(a11*a08);
+  a08=(a08/a05);
+  a03=(a03*a08);
+  a03=(a03*a09);
+  a03=(a03/a04);
+  a14=(a14-a03);
+  if (res[0]!=0) res[0][4]=a14;
+  a06=(a06*a11);
+  a06=(a06/a05);
+  a06=(a06*a16);
+  a16=arg[0]? arg[0][5] : 0;
+  a06=(a06-a16);
+  a10=(a10/a05);
+  a10=(a10/a02);
+  a10=(a10*a01);
+  a10=(a10*a09);
+  a10=(a10/a04);
+  a06=(a06-a10);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=3.1415926535897931e+00;
+  a06=(a06+a13);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f254(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_r_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_r_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_stick_r_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_r_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_r_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_r_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_r_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_stick_r_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f255(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][12] : 0;
+  a02=(a01+a02);
+  a03=arg[0]? arg[0][3] : 0;
+  a04=arg[1]? arg[1][11] : 0;
+  a05=(a03/a04);
+  a06=arg[1]? arg[1][0] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06+a07);
+  a09=arg[1]? arg[1][5] : 0;
+  a10=arg[1]? arg[1][6] : 0;
+  a09=(a09+a10);
+  a10=arg[1]? arg[1][3] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1]? arg[1][4] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1]? arg[1][2] : 0;
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-2.;
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=arg[0]? arg[0][6] : 0;
+  a16=sin(a15);
+  a16=(a14*a16);
+  a17=cos(a16);
+  a17=(a13*a17);
+  a09=(a09+a17);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0]? arg[0][2] : 0;
+  a17=sin(a06);
+  a18=(a10*a17);
+  a11=(a11*a07);
+  a19=(a06+a16);
+  a20=sin(a19);
+  a21=(a11*a20);
+  a22=(a18-a21);
+  a12=(a12*a07);
+  a17=(a12*a17);
+  a22=(a22+a17);
+  a07=casadi_sq(a22);
+  a07=(a09-a07);
+  a23=(a08*a07);
+  a06=cos(a06);
+  a10=(a10*a06);
+  a19=cos(a19);
+  a24=(a11*a19);
+  a10=(a10-a24);
+  a12=(a12*a06);
+  a10=(a10+a12);
+  a12=(a08*a10);
+  a06=(a10*a12);
+  a23=(a23-a06);
+  a07=(a07/a23);
+  a06=(a07/a23);
+  a24=(a22+a22);
+  a25=(a24*a10);
+  a26=(a08*a25);
+  a21=(a21-a18);
+  a21=(a21-a17);
+  a17=(a12*a21);
+  a18=(a08*a21);
+  a27=(a10*a18);
+  a17=(a17+a27);
+  a26=(a26+a17);
+  a17=(a06*a26);
+  a25=(a25/a23);
+  a17=(a17-a25);
+  a25=(a05*a17);
+  a25=(a02*a25);
+  a27=(a07/a04);
+  a28=(a10*a22);
+  a28=(a28/a23);
+  a29=arg[0]? arg[0][4] : 0;
+  a30=casadi_sign(a29);
+  a31=(a28*a30);
+  a31=(a27+a31);
+  a25=(a25/a31);
+  a07=(a05*a07);
+  a07=(a07*a02);
+  a07=(a07/a31);
+  a07=(a07/a31);
+  a17=(a17/a04);
+  a32=(a22*a21);
+  a33=casadi_sq(a10);
+  a34=(a32+a33);
+  a34=(a34/a23);
+  a35=(a28/a23);
+  a36=(a35*a26);
+  a34=(a34+a36);
+  a36=(a30*a34);
+  a17=(a17+a36);
+  a36=(a07*a17);
+  a25=(a25-a36);
+  a09=(a09-a33);
+  a09=(a09/a23);
+  a36=(a28/a09);
+  a37=(a05*a02);
+  a37=(a37/a31);
+  a38=(a29/a04);
+  a39=(a28/a04);
+  a39=(a39*a30);
+  a39=(a09+a39);
+  a38=(a38/a39);
+  a40=(a38*a30);
+  a40=(a37-a40);
+  a41=(a36*a40);
+  a29=(a29/a39);
+  a42=casadi_sq(a30);
+  a43=(a29*a42);
+  a41=(a41-a43);
+  a43=(a41*a34);
+  a44=(a34/a09);
+  a45=(a36/a09);
+  a46=(a09/a23);
+  a47=(a46*a26);
+  a48=(a10+a10);
+  a21=(a48*a21);
+  a21=(a21/a23);
+  a47=(a47-a21);
+  a21=(a45*a47);
+  a44=(a44-a21);
+  a44=(a40*a44);
+  a38=(a38/a39);
+  a34=(a34/a04);
+  a34=(a30*a34);
+  a34=(a47+a34);
+  a21=(a38*a34);
+  a21=(a30*a21);
+  a37=(a37/a31);
+  a49=(a37*a17);
+  a21=(a21-a49);
+  a21=(a36*a21);
+  a44=(a44+a21);
+  a29=(a29/a39);
+  a34=(a29*a34);
+  a34=(a42*a34);
+  a44=(a44+a34);
+  a34=(a28*a44);
+  a43=(a43+a34);
+  a25=(a25-a43);
+  if (res[0]!=0) res[0][3]=a25;
+  a47=(a41*a47);
+  a25=(a09*a44);
+  a47=(a47+a25);
+  a33=(a33+a32);
+  a33=(a33/a23);
+  a32=(a22*a10);
+  a32=(a32/a23);
+  a25=(a32/a23);
+  a43=(a25*a26);
+  a33=(a33+a43);
+  a33=(a05*a33);
+  a33=(a02*a33);
+  a33=(a33/a31);
+  a43=(a05*a32);
+  a43=(a43*a02);
+  a43=(a43/a31);
+  a43=(a43/a31);
+  a34=(a43*a17);
+  a33=(a33-a34);
+  a47=(a47-a33);
+  if (res[0]!=0) res[0][4]=a47;
+  a47=(a12/a23);
+  a33=(a08*a22);
+  a33=(a33/a23);
+  a34=(a33/a23);
+  a21=(a34*a26);
+  a21=(a47+a21);
+  a21=(a41*a21);
+  a44=(a33*a44);
+  a21=(a21+a44);
+  a18=(a18/a23);
+  a44=(a47/a23);
+  a26=(a44*a26);
+  a18=(a18+a26);
+  a18=(a18/a04);
+  a18=(a03*a18);
+  a18=(a02*a18);
+  a18=(a18/a31);
+  a47=(a47/a04);
+  a26=(a47*a03);
+  a26=(a26*a02);
+  a26=(a26/a31);
+  a26=(a26/a31);
+  a17=(a26*a17);
+  a18=(a18-a17);
+  a21=(a21-a18);
+  if (res[0]!=0) res[0][5]=a21;
+  a27=(a02*a27);
+  a27=(a27/a31);
+  a21=(a02/a04);
+  a21=(a21/a31);
+  a21=(a36*a21);
+  a18=(a28*a21);
+  a18=(a01+a18);
+  a27=(a27-a18);
+  if (res[0]!=0) res[0][6]=a27;
+  a27=(a09*a21);
+  a32=(a32/a04);
+  a32=(a02*a32);
+  a32=(a32/a31);
+  a27=(a27-a32);
+  if (res[0]!=0) res[0][7]=a27;
+  a21=(a33*a21);
+  a47=(a02*a47);
+  a47=(a47/a31);
+  a21=(a21-a47);
+  if (res[0]!=0) res[0][8]=a21;
+  a21=(1./a39);
+  a21=(a21/a04);
+  a21=(a30*a21);
+  a21=(a36*a21);
+  a39=(a42/a39);
+  a21=(a21+a39);
+  a39=(a28*a21);
+  if (res[0]!=0) res[0][9]=a39;
+  a39=(a09*a21);
+  a39=(a01-a39);
+  if (res[0]!=0) res[0][10]=a39;
+  a21=(a33*a21);
+  a21=(-a21);
+  if (res[0]!=0) res[0][11]=a21;
+  if (res[0]!=0) res[0][12]=a00;
+  a15=cos(a15);
+  a14=(a14*a15);
+  a19=(a19*a14);
+  a19=(a11*a19);
+  a24=(a24*a19);
+  a16=sin(a16);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a24=(a24-a13);
+  a16=(a24/a23);
+  a24=(a08*a24);
+  a20=(a20*a14);
+  a11=(a11*a20);
+  a12=(a12*a11);
+  a20=(a08*a11);
+  a14=(a10*a20);
+  a12=(a12+a14);
+  a24=(a24-a12);
+  a06=(a06*a24);
+  a16=(a16-a06);
+  a06=(a05*a16);
+  a06=(a02*a06);
+  a06=(a06/a31);
+  a16=(a16/a04);
+  a22=(a22*a11);
+  a10=(a10*a19);
+  a22=(a22-a10);
+  a22=(a22/a23);
+  a35=(a35*a24);
+  a35=(a22-a35);
+  a10=(a30*a35);
+  a16=(a16+a10);
+  a07=(a07*a16);
+  a06=(a06-a07);
+  a07=(a41*a35);
+  a10=(a35/a09);
+  a48=(a48*a11);
+  a13=(a13+a48);
+  a13=(a13/a23);
+  a46=(a46*a24);
+  a13=(a13+a46);
+  a45=(a45*a13);
+  a10=(a10+a45);
+  a40=(a40*a10);
+  a35=(a35/a04);
+  a35=(a30*a35);
+  a35=(a35-a13);
+  a38=(a38*a35);
+  a30=(a30*a38);
+  a37=(a37*a16);
+  a30=(a30-a37);
+  a36=(a36*a30);
+  a40=(a40+a36);
+  a29=(a29*a35);
+  a42=(a42*a29);
+  a40=(a40+a42);
+  a28=(a28*a40);
+  a07=(a07+a28);
+  a06=(a06-a07);
+  if (res[0]!=0) res[0][13]=a06;
+  a09=(a09*a40);
+  a13=(a41*a13);
+  a09=(a09-a13);
+  a25=(a25*a24);
+  a22=(a22-a25);
+  a05=(a05*a22);
+  a05=(a02*a05);
+  a05=(a05/a31);
+  a43=(a43*a16);
+  a05=(a05-a43);
+  a09=(a09-a05);
+  if (res[0]!=0) res[0][14]=a09;
+  a33=(a33*a40);
+  a08=(a08*a19);
+  a08=(a08/a23);
+  a34=(a34*a24);
+  a08=(a08+a34);
+  a41=(a41*a08);
+  a33=(a33-a41);
+  a20=(a20/a23);
+  a44=(a44*a24);
+  a20=(a20-a44);
+  a20=(a20/a04);
+  a03=(a03*a20);
+  a02=(a02*a03);
+  a02=(a02/a31);
+  a26=(a26*a16);
+  a02=(a02-a26);
+  a33=(a33-a02);
+  if (res[0]!=0) res[0][15]=a33;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f255(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_stick_r_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_r_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_r_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_r_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_r_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_bounces_stick_r_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f256(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[1]? arg[1][12] : 0;
+  a02=(a01+a02);
+  a03=arg[0]? arg[0][3] : 0;
+  a04=arg[1]? arg[1][11] : 0;
+  a05=(a03/a04);
+  a06=arg[1]? arg[1][0] : 0;
+  a07=arg[1]? arg[1][1] : 0;
+  a08=(a06+a07);
+  a09=arg[1]? arg[1][5] : 0;
+  a10=arg[1]? arg[1][6] : 0;
+  a09=(a09+a10);
+  a10=arg[1]? arg[1][3] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a09=(a09+a11);
+  a11=arg[1]? arg[1][4] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a12=arg[1]? arg[1][2] : 0;
+  a13=casadi_sq(a12);
+  a13=(a13*a07);
+  a09=(a09+a13);
+  a13=-2.;
+  a13=(a13*a11);
+  a13=(a13*a12);
+  a13=(a13*a07);
+  a14=arg[1]? arg[1][10] : 0;
+  a15=arg[0]? arg[0][6] : 0;
+  a16=sin(a15);
+  a16=(a14*a16);
+  a17=cos(a16);
+  a17=(a13*a17);
+  a09=(a09+a17);
+  a09=(a08*a09);
+  a10=(a10*a06);
+  a06=arg[0]? arg[0][2] : 0;
+  a17=sin(a06);
+  a18=(a10*a17);
+  a11=(a11*a07);
+  a19=(a06+a16);
+  a20=sin(a19);
+  a21=(a11*a20);
+  a22=(a18-a21);
+  a12=(a12*a07);
+  a17=(a12*a17);
+  a22=(a22+a17);
+  a07=casadi_sq(a22);
+  a07=(a09-a07);
+  a23=(a08*a07);
+  a06=cos(a06);
+  a10=(a10*a06);
+  a19=cos(a19);
+  a24=(a11*a19);
+  a10=(a10-a24);
+  a12=(a12*a06);
+  a10=(a10+a12);
+  a12=(a08*a10);
+  a06=(a10*a12);
+  a23=(a23-a06);
+  a07=(a07/a23);
+  a06=(a07/a23);
+  a24=(a22+a22);
+  a25=(a24*a10);
+  a26=(a08*a25);
+  a21=(a21-a18);
+  a21=(a21-a17);
+  a17=(a12*a21);
+  a18=(a08*a21);
+  a27=(a10*a18);
+  a17=(a17+a27);
+  a26=(a26+a17);
+  a17=(a06*a26);
+  a25=(a25/a23);
+  a17=(a17-a25);
+  a25=(a05*a17);
+  a25=(a02*a25);
+  a27=(a07/a04);
+  a28=(a10*a22);
+  a28=(a28/a23);
+  a29=arg[0]? arg[0][4] : 0;
+  a30=casadi_sign(a29);
+  a31=(a28*a30);
+  a31=(a27+a31);
+  a25=(a25/a31);
+  a07=(a05*a07);
+  a07=(a07*a02);
+  a07=(a07/a31);
+  a07=(a07/a31);
+  a17=(a17/a04);
+  a32=(a22*a21);
+  a33=casadi_sq(a10);
+  a34=(a32+a33);
+  a34=(a34/a23);
+  a35=(a28/a23);
+  a36=(a35*a26);
+  a34=(a34+a36);
+  a36=(a30*a34);
+  a17=(a17+a36);
+  a36=(a07*a17);
+  a25=(a25-a36);
+  a09=(a09-a33);
+  a09=(a09/a23);
+  a36=(a28/a09);
+  a37=(a05*a02);
+  a37=(a37/a31);
+  a38=(a29/a04);
+  a39=(a28/a04);
+  a39=(a39*a30);
+  a39=(a09+a39);
+  a38=(a38/a39);
+  a40=(a38*a30);
+  a40=(a37-a40);
+  a41=(a36*a40);
+  a29=(a29/a39);
+  a42=casadi_sq(a30);
+  a43=(a29*a42);
+  a41=(a41-a43);
+  a43=(a41*a34);
+  a44=(a34/a09);
+  a45=(a36/a09);
+  a46=(a09/a23);
+  a47=(a46*a26);
+  a48=(a10+a10);
+  a21=(a48*a21);
+  a21=(a21/a23);
+  a47=(a47-a21);
+  a21=(a45*a47);
+  a44=(a44-a21);
+  a44=(a40*a44);
+  a38=(a38/a39);
+  a34=(a34/a04);
+  a34=(a30*a34);
+  a34=(a47+a34);
+  a21=(a38*a34);
+  a21=(a30*a21);
+  a37=(a37/a31);
+  a49=(a37*a17);
+  a21=(a21-a49);
+  a21=(a36*a21);
+  a44=(a44+a21);
+  a29=(a29/a39);
+  a34=(a29*a34);
+  a34=(a42*a34);
+  a44=(a44+a34);
+  a34=(a28*a44);
+  a43=(a43+a34);
+  a25=(a25-a43);
+  if (res[0]!=0) res[0][3]=a25;
+  a47=(a41*a47);
+  a25=(a09*a44);
+  a47=(a47+a25);
+  a33=(a33+a32);
+  a33=(a33/a23);
+  a32=(a22*a10);
+  a32=(a32/a23);
+  a25=(a32/a23);
+  a43=(a25*a26);
+  a33=(a33+a43);
+  a33=(a05*a33);
+  a33=(a02*a33);
+  a33=(a33/a31);
+  a43=(a05*a32);
+  a43=(a43*a02);
+  a43=(a43/a31);
+  a43=(a43/a31);
+  a34=(a43*a17);
+  a33=(a33-a34);
+  a47=(a47-a33);
+  if (res[0]!=0) res[0][4]=a47;
+  a47=(a12/a23);
+  a33=(a08*a22);
+  a33=(a33/a23);
+  a34=(a33/a23);
+  a21=(a34*a26);
+  a21=(a47+a21);
+  a21=(a41*a21);
+  a44=(a33*a44);
+  a21=(a21+a44);
+  a18=(a18/a23);
+  a44=(a47/a23);
+  a26=(a44*a26);
+  a18=(a18+a26);
+  a18=(a18/a04);
+  a18=(a03*a18);
+  a18=(a02*a18);
+  a18=(a18/a31);
+  a47=(a47/a04);
+  a26=(a47*a03);
+  a26=(a26*a02);
+  a26=(a26/a31);
+  a26=(a26/a31);
+  a17=(a26*a17);
+  a18=(a18-a17);
+  a21=(a21-a18);
+  if (res[0]!=0) res[0][5]=a21;
+  a27=(a02*a27);
+  a27=(a27/a31);
+  a21=(a02/a04);
+  a21=(a21/a31);
+  a21=(a36*a21);
+  a18=(a28*a21);
+  a18=(a01+a18);
+  a27=(a27-a18);
+  if (res[0]!=0) res[0][6]=a27;
+  a27=(a09*a21);
+  a32=(a32/a04);
+  a32=(a02*a32);
+  a32=(a32/a31);
+  a27=(a27-a32);
+  if (res[0]!=0) res[0][7]=a27;
+  a21=(a33*a21);
+  a47=(a02*a47);
+  a47=(a47/a31);
+  a21=(a21-a47);
+  if (res[0]!=0) res[0][8]=a21;
+  a21=(1./a39);
+  a21=(a21/a04);
+  a21=(a30*a21);
+  a21=(a36*a21);
+  a39=(a42/a39);
+  a21=(a21+a39);
+  a39=(a28*a21);
+  if (res[0]!=0) res[0][9]=a39;
+  a39=(a09*a21);
+  a39=(a01-a39);
+  if (res[0]!=0) res[0][10]=a39;
+  a21=(a33*a21);
+  a21=(-a21);
+  if (res[0]!=0) res[0][11]=a21;
+  if (res[0]!=0) res[0][12]=a00;
+  a15=cos(a15);
+  a14=(a14*a15);
+  a19=(a19*a14);
+  a19=(a11*a19);
+  a24=(a24*a19);
+  a16=sin(a16);
+  a16=(a16*a14);
+  a13=(a13*a16);
+  a13=(a08*a13);
+  a24=(a24-a13);
+  a16=(a24/a23);
+  a24=(a08*a24);
+  a20=(a20*a14);
+  a11=(a11*a20);
+  a12=(a12*a11);
+  a20=(a08*a11);
+  a14=(a10*a20);
+  a12=(a12+a14);
+  a24=(a24-a12);
+  a06=(a06*a24);
+  a16=(a16-a06);
+  a06=(a05*a16);
+  a06=(a02*a06);
+  a06=(a06/a31);
+  a16=(a16/a04);
+  a22=(a22*a11);
+  a10=(a10*a19);
+  a22=(a22-a10);
+  a22=(a22/a23);
+  a35=(a35*a24);
+  a35=(a22-a35);
+  a10=(a30*a35);
+  a16=(a16+a10);
+  a07=(a07*a16);
+  a06=(a06-a07);
+  a07=(a41*a35);
+  a10=(a35/a09);
+  a48=(a48*a11);
+  a13=(a13+a48);
+  a13=(a13/a23);
+  a46=(a46*a24);
+  a13=(a13+a46);
+  a45=(a45*a13);
+  a10=(a10+a45);
+  a40=(a40*a10);
+  a35=(a35/a04);
+  a35=(a30*a35);
+  a35=(a35-a13);
+  a38=(a38*a35);
+  a30=(a30*a38);
+  a37=(a37*a16);
+  a30=(a30-a37);
+  a36=(a36*a30);
+  a40=(a40+a36);
+  a29=(a29*a35);
+  a42=(a42*a29);
+  a40=(a40+a42);
+  a28=(a28*a40);
+  a07=(a07+a28);
+  a06=(a06-a07);
+  if (res[0]!=0) res[0][13]=a06;
+  a09=(a09*a40);
+  a13=(a41*a13);
+  a09=(a09-a13);
+  a25=(a25*a24);
+  a22=(a22-a25);
+  a05=(a05*a22);
+  a05=(a02*a05);
+  a05=(a05/a31);
+  a43=(a43*a16);
+  a05=(a05-a43);
+  a09=(a09-a05);
+  if (res[0]!=0) res[0][14]=a09;
+  a33=(a33*a40);
+  a08=(a08*a19);
+  a08=(a08/a23);
+  a34=(a34*a24);
+  a08=(a08+a34);
+  a41=(a41*a08);
+  a33=(a33-a41);
+  a20=(a20/a23);
+  a44=(a44*a24);
+  a20=(a20-a44);
+  a20=(a20/a04);
+  a03=(a03*a20);
+  a02=(a02*a03);
+  a02=(a02/a31);
+  a26=(a26*a16);
+  a02=(a02-a26);
+  a33=(a33-a02);
+  if (res[0]!=0) res[0][15]=a33;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f256(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_bounces_stick_r_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_r_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_bounces_stick_r_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_bounces_stick_r_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_r_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_bounces_stick_r_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_r_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_bounces_stick_r_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f257(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=0.;
+  if (res[0]!=0) res[0][3]=a01;
+  if (res[0]!=0) res[0][4]=a01;
+  a01=arg[1]? arg[1][5] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a03=(a01*a02);
+  a04=arg[1]? arg[1][6] : 0;
+  a05=(a04*a02);
+  a03=(a03+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a07=arg[1]? arg[1][0] : 0;
+  a06=(a06*a07);
+  a08=(a06*a02);
+  a03=(a03+a08);
+  a08=arg[1]? arg[1][4] : 0;
+  a09=casadi_sq(a08);
+  a10=arg[1]? arg[1][1] : 0;
+  a09=(a09*a10);
+  a11=(a09*a02);
+  a03=(a03+a11);
+  a11=arg[1]? arg[1][2] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a10);
+  a13=(a12*a02);
+  a03=(a03+a13);
+  a05=(a05*a07);
+  a07=arg[0]? arg[0][3] : 0;
+  a13=(a05*a07);
+  a14=cos(a00);
+  a13=(a13*a14);
+  a03=(a03+a13);
+  a13=arg[0]? arg[0][4] : 0;
+  a05=(a05*a13);
+  a15=sin(a00);
+  a05=(a05*a15);
+  a03=(a03+a05);
+  a05=(a08*a10);
+  a16=(a05*a07);
+  a17=arg[1]? arg[1][10] : 0;
+  a18=arg[0]? arg[0][6] : 0;
+  a19=sin(a18);
+  a17=(a17*a19);
+  a00=(a00+a17);
+  a19=cos(a00);
+  a16=(a16*a19);
+  a03=(a03-a16);
+  a05=(a05*a13);
+  a00=sin(a00);
+  a05=(a05*a00);
+  a03=(a03-a05);
+  a05=(a11*a10);
+  a07=(a05*a07);
+  a07=(a07*a14);
+  a03=(a03+a07);
+  a05=(a05*a13);
+  a05=(a05*a15);
+  a03=(a03+a05);
+  a05=-2.;
+  a05=(a05*a08);
+  a05=(a05*a11);
+  a05=(a05*a10);
+  a02=(a05*a02);
+  a17=cos(a17);
+  a02=(a02*a17);
+  a03=(a03+a02);
+  a01=(a01+a04);
+  a01=(a01+a06);
+  a01=(a01+a09);
+  a01=(a01+a12);
+  a05=(a05*a17);
+  a01=(a01+a05);
+  a03=(a03/a01);
+  a03=(-a03);
+  if (res[0]!=0) res[0][5]=a03;
+  a03=3.1415926535897931e+00;
+  a03=(a03+a18);
+  if (res[0]!=0) res[0][6]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f257(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,9nz]) */
+static int casadi_f258(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a02=arg[1]? arg[1][10] : 0;
+  a03=arg[0]? arg[0][6] : 0;
+  a04=sin(a03);
+  a04=(a02*a04);
+  a05=(a00+a04);
+  a06=cos(a05);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=arg[1]? arg[1][1] : 0;
+  a09=(a07*a08);
+  a10=arg[0]? arg[0][4] : 0;
+  a11=(a09*a10);
+  a12=arg[1]? arg[1][5] : 0;
+  a13=arg[1]? arg[1][6] : 0;
+  a14=(a12+a13);
+  a15=arg[1]? arg[1][3] : 0;
+  a16=casadi_sq(a15);
+  a17=arg[1]? arg[1][0] : 0;
+  a16=(a16*a17);
+  a14=(a14+a16);
+  a18=casadi_sq(a07);
+  a18=(a18*a08);
+  a14=(a14+a18);
+  a19=arg[1]? arg[1][2] : 0;
+  a20=casadi_sq(a19);
+  a20=(a20*a08);
+  a14=(a14+a20);
+  a21=-2.;
+  a21=(a21*a07);
+  a21=(a21*a19);
+  a21=(a21*a08);
+  a07=cos(a04);
+  a22=(a21*a07);
+  a14=(a14+a22);
+  a22=(a11/a14);
+  a22=(a06*a22);
+  a05=sin(a05);
+  a23=arg[0]? arg[0][3] : 0;
+  a24=(a09*a23);
+  a25=(a24/a14);
+  a25=(a05*a25);
+  a22=(a22-a25);
+  a25=cos(a00);
+  a19=(a19*a08);
+  a08=(a19*a10);
+  a26=(a08/a14);
+  a15=(a15*a17);
+  a10=(a15*a10);
+  a17=(a10/a14);
+  a26=(a26+a17);
+  a26=(a25*a26);
+  a26=(a22-a26);
+  a00=sin(a00);
+  a17=(a19*a23);
+  a27=(a17/a14);
+  a23=(a15*a23);
+  a28=(a23/a14);
+  a27=(a27+a28);
+  a27=(a00*a27);
+  a26=(a26+a27);
+  if (res[0]!=0) res[0][3]=a26;
+  a26=(a06/a14);
+  a26=(a09*a26);
+  a27=(a25/a14);
+  a28=(a19*a27);
+  a26=(a26-a28);
+  a27=(a15*a27);
+  a26=(a26-a27);
+  if (res[0]!=0) res[0][4]=a26;
+  a26=(a05/a14);
+  a09=(a09*a26);
+  a26=(a00/a14);
+  a19=(a19*a26);
+  a09=(a09-a19);
+  a15=(a15*a26);
+  a09=(a09-a15);
+  if (res[0]!=0) res[0][5]=a09;
+  a09=(a07/a14);
+  a09=(a21*a09);
+  a15=(a20/a14);
+  a09=(a09+a15);
+  a15=(a18/a14);
+  a09=(a09+a15);
+  a15=(a16/a14);
+  a09=(a09+a15);
+  a15=(a13/a14);
+  a09=(a09+a15);
+  a15=(a12/a14);
+  a09=(a09+a15);
+  a09=(-a09);
+  if (res[0]!=0) res[0][6]=a09;
+  a03=cos(a03);
+  a04=sin(a04);
+  a09=arg[0]? arg[0][5] : 0;
+  a12=(a12*a09);
+  a13=(a13*a09);
+  a12=(a12+a13);
+  a16=(a16*a09);
+  a12=(a12+a16);
+  a18=(a18*a09);
+  a12=(a12+a18);
+  a20=(a20*a09);
+  a12=(a12+a20);
+  a23=(a23*a25);
+  a12=(a12+a23);
+  a10=(a10*a00);
+  a12=(a12+a10);
+  a24=(a24*a06);
+  a12=(a12-a24);
+  a11=(a11*a05);
+  a12=(a12-a11);
+  a17=(a17*a25);
+  a12=(a12+a17);
+  a08=(a08*a00);
+  a12=(a12+a08);
+  a09=(a21*a09);
+  a07=(a09*a07);
+  a12=(a12+a07);
+  a12=(a12/a14);
+  a12=(a12/a14);
+  a21=(a21*a12);
+  a09=(a09/a14);
+  a21=(a21-a09);
+  a04=(a04*a21);
+  a22=(a22-a04);
+  a02=(a02*a22);
+  a03=(a03*a02);
+  if (res[0]!=0) res[0][7]=a03;
+  if (res[0]!=0) res[0][8]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f258(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s20;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_jac:(x[7],p[16])->(dxplus_dx[7x7,9nz]) */
+static int casadi_f259(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -21900,7 +45443,7 @@ static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f128(arg, res, iw, w, mem);
+  return casadi_f259(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_alloc_mem(void) {
@@ -21965,7 +45508,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_jac_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s20;
     default: return 0;
   }
 }
@@ -21986,8 +45529,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_jac_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* dsac_reset_impact_slip_neg:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_neg:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f260(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -22217,7 +45760,7 @@ static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f129(arg, res, iw, w, mem);
+  return casadi_f260(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_alloc_mem(void) {
@@ -22303,8 +45846,1331 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_impact_slip_neg_jac:(x[7],p[14])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_neg_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f261(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=1.;
+  a05=casadi_sq(a03);
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=(a05*a01);
+  a07=cos(a00);
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a09*a02);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a13=sin(a12);
+  a11=(a11*a13);
+  a13=(a00+a11);
+  a14=cos(a13);
+  a14=(a10*a14);
+  a08=(a08-a14);
+  a14=arg[1]? arg[1][2] : 0;
+  a15=(a14*a02);
+  a07=(a15*a07);
+  a08=(a08+a07);
+  a07=casadi_sq(a08);
+  a04=(a04+a07);
+  a04=sqrt(a04);
+  a07=(a03/a04);
+  a16=arg[0]? arg[0][5] : 0;
+  a17=(a16*a08);
+  a18=arg[0]? arg[0][3] : 0;
+  a19=(a18*a03);
+  a17=(a17+a19);
+  a19=(a07*a17);
+  a20=(a08/a04);
+  a21=arg[1]? arg[1][5] : 0;
+  a22=arg[1]? arg[1][6] : 0;
+  a21=(a21+a22);
+  a05=casadi_sq(a05);
+  a05=(a05*a01);
+  a21=(a21+a05);
+  a05=casadi_sq(a09);
+  a05=(a05*a02);
+  a21=(a21+a05);
+  a05=casadi_sq(a14);
+  a05=(a05*a02);
+  a21=(a21+a05);
+  a05=-2.;
+  a05=(a05*a09);
+  a05=(a05*a14);
+  a05=(a05*a02);
+  a11=cos(a11);
+  a05=(a05*a11);
+  a21=(a21+a05);
+  a05=(a16*a21);
+  a18=(a18*a08);
+  a05=(a05+a18);
+  a18=arg[0]? arg[0][4] : 0;
+  a00=sin(a00);
+  a06=(a06*a00);
+  a13=sin(a13);
+  a10=(a10*a13);
+  a06=(a06-a10);
+  a15=(a15*a00);
+  a06=(a06+a15);
+  a15=(a18*a06);
+  a05=(a05+a15);
+  a15=(a20*a05);
+  a19=(a19+a15);
+  a15=(a08*a07);
+  a00=(a21*a20);
+  a15=(a15+a00);
+  a00=(a15*a07);
+  a08=(a08-a00);
+  a00=-1.;
+  a10=casadi_sq(a07);
+  a10=(a00+a10);
+  a00=(a00/a04);
+  a13=(a07*a00);
+  a11=casadi_sq(a13);
+  a02=casadi_sq(a10);
+  a11=(a11+a02);
+  a02=arg[1]? arg[1][11] : 0;
+  a14=casadi_sq(a02);
+  a11=(a11+a14);
+  a14=(a07*a20);
+  a09=casadi_sq(a14);
+  a11=(a11+a09);
+  a11=sqrt(a11);
+  a10=(a10/a11);
+  a09=(a08*a10);
+  a01=(a15*a00);
+  a13=(a13/a11);
+  a22=(a01*a13);
+  a09=(a09-a22);
+  a02=(a02/a11);
+  a22=(a06*a02);
+  a09=(a09+a22);
+  a22=(a15*a20);
+  a21=(a21-a22);
+  a14=(a14/a11);
+  a22=(a21*a14);
+  a09=(a09+a22);
+  a22=(a09*a10);
+  a08=(a08-a22);
+  a22=(a09*a13);
+  a01=(a01+a22);
+  a22=(a06*a20);
+  a00=(a22*a00);
+  a23=(a03*a02);
+  a24=(a00*a13);
+  a25=(a22*a07);
+  a26=(a25*a10);
+  a24=(a24+a26);
+  a23=(a23-a24);
+  a20=(a22*a20);
+  a20=(a06-a20);
+  a24=(a20*a14);
+  a23=(a23+a24);
+  a13=(a23*a13);
+  a00=(a00+a13);
+  a13=casadi_sq(a00);
+  a24=(a23*a10);
+  a25=(a25+a24);
+  a24=casadi_sq(a25);
+  a13=(a13+a24);
+  a24=(a23*a02);
+  a24=(a03-a24);
+  a26=casadi_sq(a24);
+  a13=(a13+a26);
+  a26=(a23*a14);
+  a20=(a20-a26);
+  a26=casadi_sq(a20);
+  a13=(a13+a26);
+  a13=sqrt(a13);
+  a00=(a00/a13);
+  a26=(a01*a00);
+  a25=(a25/a13);
+  a27=(a08*a25);
+  a26=(a26-a27);
+  a27=(a09*a02);
+  a27=(a06-a27);
+  a24=(a24/a13);
+  a28=(a27*a24);
+  a26=(a26+a28);
+  a28=(a09*a14);
+  a21=(a21-a28);
+  a20=(a20/a13);
+  a28=(a21*a20);
+  a26=(a26+a28);
+  a28=(a26*a25);
+  a08=(a08+a28);
+  a00=(a26*a00);
+  a00=(a00-a01);
+  a00=casadi_sq(a00);
+  a01=casadi_sq(a08);
+  a00=(a00+a01);
+  a01=(a26*a24);
+  a27=(a27-a01);
+  a01=casadi_sq(a27);
+  a00=(a00+a01);
+  a01=(a26*a20);
+  a21=(a21-a01);
+  a01=casadi_sq(a21);
+  a00=(a00+a01);
+  a00=sqrt(a00);
+  a08=(a08/a00);
+  a08=(a08*a17);
+  a27=(a27/a00);
+  a16=(a16*a06);
+  a18=(a18*a03);
+  a16=(a16+a18);
+  a27=(a27*a16);
+  a08=(a08+a27);
+  a21=(a21/a00);
+  a21=(a21*a05);
+  a08=(a08+a21);
+  a08=(a08/a00);
+  a15=(a15*a08);
+  a19=(a19-a15);
+  a24=(a24*a16);
+  a25=(a25*a17);
+  a24=(a24-a25);
+  a20=(a20*a05);
+  a24=(a24+a20);
+  a26=(a26*a08);
+  a24=(a24-a26);
+  a24=(a24/a13);
+  a22=(a22*a24);
+  a19=(a19-a22);
+  a10=(a10*a17);
+  a02=(a02*a16);
+  a10=(a10+a02);
+  a14=(a14*a05);
+  a10=(a10+a14);
+  a09=(a09*a08);
+  a10=(a10-a09);
+  a23=(a23*a24);
+  a10=(a10-a23);
+  a10=(a10/a11);
+  a07=(a07*a10);
+  a19=(a19+a07);
+  a19=(a19/a04);
+  a19=(-a19);
+  if (res[0]!=0) res[0][3]=a19;
+  if (res[0]!=0) res[0][4]=a24;
+  a08=(-a08);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=3.1415926535897931e+00;
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f261(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_neg_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_neg_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f262(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  a000=-1.;
+  if (res[0]!=0) res[0][0]=a000;
+  a001=1.;
+  if (res[0]!=0) res[0][1]=a001;
+  if (res[0]!=0) res[0][2]=a000;
+  a002=arg[1]? arg[1][0] : 0;
+  a003=arg[1]? arg[1][1] : 0;
+  a004=(a002+a003);
+  a005=casadi_sq(a004);
+  a005=(a001+a005);
+  a006=arg[1]? arg[1][3] : 0;
+  a007=(a006*a002);
+  a008=arg[0]? arg[0][2] : 0;
+  a009=cos(a008);
+  a010=(a007*a009);
+  a011=arg[1]? arg[1][4] : 0;
+  a012=(a011*a003);
+  a013=arg[1]? arg[1][10] : 0;
+  a014=arg[0]? arg[0][6] : 0;
+  a015=sin(a014);
+  a015=(a013*a015);
+  a016=(a008+a015);
+  a017=cos(a016);
+  a018=(a012*a017);
+  a010=(a010-a018);
+  a018=arg[1]? arg[1][2] : 0;
+  a019=(a018*a003);
+  a009=(a019*a009);
+  a010=(a010+a009);
+  a009=casadi_sq(a010);
+  a005=(a005+a009);
+  a005=sqrt(a005);
+  a009=(a004/a005);
+  a020=arg[0]? arg[0][5] : 0;
+  a016=sin(a016);
+  a021=(a012*a016);
+  a008=sin(a008);
+  a007=(a007*a008);
+  a022=(a021-a007);
+  a019=(a019*a008);
+  a022=(a022-a019);
+  a008=(a020*a022);
+  a023=(a009*a008);
+  a024=(a020*a010);
+  a025=arg[0]? arg[0][3] : 0;
+  a026=(a025*a004);
+  a026=(a024+a026);
+  a027=(a009/a005);
+  a028=(a010+a010);
+  a029=(a028*a022);
+  a030=(a005+a005);
+  a029=(a029/a030);
+  a031=(a027*a029);
+  a032=(a026*a031);
+  a023=(a023-a032);
+  a032=arg[1]? arg[1][5] : 0;
+  a033=arg[1]? arg[1][6] : 0;
+  a032=(a032+a033);
+  a006=casadi_sq(a006);
+  a006=(a006*a002);
+  a032=(a032+a006);
+  a006=casadi_sq(a011);
+  a006=(a006*a003);
+  a032=(a032+a006);
+  a006=casadi_sq(a018);
+  a006=(a006*a003);
+  a032=(a032+a006);
+  a006=-2.;
+  a006=(a006*a011);
+  a006=(a006*a018);
+  a006=(a006*a003);
+  a003=cos(a015);
+  a003=(a006*a003);
+  a032=(a032+a003);
+  a003=(a020*a032);
+  a018=(a025*a010);
+  a003=(a003+a018);
+  a018=arg[0]? arg[0][4] : 0;
+  a007=(a007-a021);
+  a007=(a007+a019);
+  a019=(a018*a007);
+  a003=(a003+a019);
+  a019=(a022/a005);
+  a021=(a010/a005);
+  a011=(a021/a005);
+  a002=(a011*a029);
+  a019=(a019-a002);
+  a002=(a003*a019);
+  a033=(a025*a022);
+  a034=(a018*a010);
+  a033=(a033+a034);
+  a034=(a021*a033);
+  a002=(a002+a034);
+  a023=(a023+a002);
+  a002=(a010*a009);
+  a034=(a032*a021);
+  a002=(a002+a034);
+  a034=(a002*a009);
+  a034=(a010-a034);
+  a035=casadi_sq(a009);
+  a035=(a000+a035);
+  a000=(a000/a005);
+  a036=(a009*a000);
+  a037=casadi_sq(a036);
+  a038=casadi_sq(a035);
+  a037=(a037+a038);
+  a038=arg[1]? arg[1][11] : 0;
+  a039=casadi_sq(a038);
+  a037=(a037+a039);
+  a039=(a009*a021);
+  a040=casadi_sq(a039);
+  a037=(a037+a040);
+  a037=sqrt(a037);
+  a040=(a035/a037);
+  a041=(a034*a040);
+  a042=(a002*a000);
+  a043=(a036/a037);
+  a044=(a042*a043);
+  a041=(a041-a044);
+  a038=(a038/a037);
+  a044=(a007*a038);
+  a041=(a041+a044);
+  a044=(a002*a021);
+  a044=(a032-a044);
+  a045=(a039/a037);
+  a046=(a044*a045);
+  a041=(a041+a046);
+  a046=(a041*a040);
+  a046=(a034-a046);
+  a047=(a041*a043);
+  a047=(a042+a047);
+  a048=(a007*a021);
+  a049=(a048*a000);
+  a050=(a004*a038);
+  a051=(a049*a043);
+  a052=(a048*a009);
+  a053=(a052*a040);
+  a051=(a051+a053);
+  a050=(a050-a051);
+  a051=(a048*a021);
+  a051=(a007-a051);
+  a053=(a051*a045);
+  a050=(a050+a053);
+  a053=(a050*a043);
+  a053=(a049+a053);
+  a054=casadi_sq(a053);
+  a055=(a050*a040);
+  a055=(a052+a055);
+  a056=casadi_sq(a055);
+  a054=(a054+a056);
+  a056=(a050*a038);
+  a056=(a004-a056);
+  a057=casadi_sq(a056);
+  a054=(a054+a057);
+  a057=(a050*a045);
+  a057=(a051-a057);
+  a058=casadi_sq(a057);
+  a054=(a054+a058);
+  a054=sqrt(a054);
+  a058=(a053/a054);
+  a059=(a047*a058);
+  a060=(a055/a054);
+  a061=(a046*a060);
+  a059=(a059-a061);
+  a061=(a041*a038);
+  a061=(a007-a061);
+  a062=(a056/a054);
+  a063=(a061*a062);
+  a059=(a059+a063);
+  a063=(a041*a045);
+  a063=(a044-a063);
+  a064=(a057/a054);
+  a065=(a063*a064);
+  a059=(a059+a065);
+  a065=(a059*a060);
+  a065=(a046+a065);
+  a066=(a059*a058);
+  a066=(a066-a047);
+  a067=casadi_sq(a066);
+  a068=casadi_sq(a065);
+  a067=(a067+a068);
+  a068=(a059*a062);
+  a068=(a061-a068);
+  a069=casadi_sq(a068);
+  a067=(a067+a069);
+  a069=(a059*a064);
+  a069=(a063-a069);
+  a070=casadi_sq(a069);
+  a067=(a067+a070);
+  a067=sqrt(a067);
+  a070=(a065/a067);
+  a071=(a070*a026);
+  a072=(a068/a067);
+  a073=(a020*a007);
+  a074=(a018*a004);
+  a073=(a073+a074);
+  a074=(a072*a073);
+  a071=(a071+a074);
+  a074=(a069/a067);
+  a075=(a074*a003);
+  a071=(a071+a075);
+  a071=(a071/a067);
+  a075=(a009*a022);
+  a076=(a010*a031);
+  a075=(a075-a076);
+  a076=(a032*a019);
+  a075=(a075+a076);
+  a076=(a071*a075);
+  a077=(a009*a075);
+  a078=(a002*a031);
+  a077=(a077-a078);
+  a022=(a022-a077);
+  a077=(a040*a022);
+  a078=(a009+a009);
+  a079=(a078*a031);
+  a080=(a079/a037);
+  a081=(a040/a037);
+  a039=(a039+a039);
+  a082=(a009*a019);
+  a083=(a021*a031);
+  a082=(a082-a083);
+  a083=(a039*a082);
+  a036=(a036+a036);
+  a084=(a000*a031);
+  a085=(a000/a005);
+  a086=(a085*a029);
+  a087=(a009*a086);
+  a084=(a084+a087);
+  a087=(a036*a084);
+  a035=(a035+a035);
+  a079=(a035*a079);
+  a087=(a087+a079);
+  a083=(a083-a087);
+  a087=(a037+a037);
+  a083=(a083/a087);
+  a079=(a081*a083);
+  a080=(a080+a079);
+  a079=(a034*a080);
+  a077=(a077-a079);
+  a079=(a000*a075);
+  a088=(a002*a086);
+  a079=(a079-a088);
+  a088=(a043*a079);
+  a084=(a084/a037);
+  a089=(a043/a037);
+  a090=(a089*a083);
+  a084=(a084+a090);
+  a090=(a042*a084);
+  a088=(a088-a090);
+  a077=(a077-a088);
+  a088=(a038*a010);
+  a090=(a038/a037);
+  a091=(a090*a083);
+  a092=(a007*a091);
+  a088=(a088-a092);
+  a077=(a077+a088);
+  a082=(a082/a037);
+  a088=(a045/a037);
+  a092=(a088*a083);
+  a082=(a082-a092);
+  a092=(a044*a082);
+  a075=(a021*a075);
+  a093=(a002*a019);
+  a075=(a075+a093);
+  a093=(a045*a075);
+  a092=(a092-a093);
+  a077=(a077+a092);
+  a092=(a040*a077);
+  a093=(a041*a080);
+  a092=(a092-a093);
+  a022=(a022-a092);
+  a092=(a043*a077);
+  a093=(a041*a084);
+  a092=(a092-a093);
+  a079=(a079+a092);
+  a092=(a058*a079);
+  a093=(a021*a010);
+  a094=(a007*a019);
+  a094=(a093+a094);
+  a095=(a000*a094);
+  a086=(a048*a086);
+  a095=(a095-a086);
+  a086=(a021*a094);
+  a019=(a048*a019);
+  a086=(a086+a019);
+  a086=(a010-a086);
+  a019=(a045*a086);
+  a096=(a051*a082);
+  a019=(a019+a096);
+  a096=(a004*a091);
+  a097=(a043*a095);
+  a098=(a049*a084);
+  a097=(a097-a098);
+  a098=(a009*a094);
+  a099=(a048*a031);
+  a098=(a098-a099);
+  a099=(a040*a098);
+  a100=(a052*a080);
+  a099=(a099-a100);
+  a097=(a097+a099);
+  a096=(a096+a097);
+  a019=(a019-a096);
+  a096=(a043*a019);
+  a084=(a050*a084);
+  a096=(a096-a084);
+  a095=(a095+a096);
+  a096=(a095/a054);
+  a084=(a058/a054);
+  a053=(a053+a053);
+  a095=(a053*a095);
+  a055=(a055+a055);
+  a097=(a040*a019);
+  a099=(a050*a080);
+  a097=(a097-a099);
+  a098=(a098+a097);
+  a097=(a055*a098);
+  a095=(a095+a097);
+  a056=(a056+a056);
+  a097=(a038*a019);
+  a099=(a050*a091);
+  a097=(a097-a099);
+  a099=(a056*a097);
+  a095=(a095-a099);
+  a057=(a057+a057);
+  a099=(a045*a019);
+  a100=(a050*a082);
+  a099=(a099+a100);
+  a086=(a086-a099);
+  a099=(a057*a086);
+  a095=(a095+a099);
+  a099=(a054+a054);
+  a095=(a095/a099);
+  a100=(a084*a095);
+  a096=(a096-a100);
+  a100=(a047*a096);
+  a092=(a092+a100);
+  a100=(a060*a022);
+  a098=(a098/a054);
+  a101=(a060/a054);
+  a102=(a101*a095);
+  a098=(a098-a102);
+  a102=(a046*a098);
+  a100=(a100+a102);
+  a092=(a092-a100);
+  a100=(a038*a077);
+  a102=(a041*a091);
+  a100=(a100-a102);
+  a100=(a010-a100);
+  a102=(a062*a100);
+  a097=(a097/a054);
+  a103=(a062/a054);
+  a104=(a103*a095);
+  a097=(a097+a104);
+  a104=(a061*a097);
+  a102=(a102-a104);
+  a092=(a092+a102);
+  a086=(a086/a054);
+  a102=(a064/a054);
+  a104=(a102*a095);
+  a086=(a086-a104);
+  a104=(a063*a086);
+  a105=(a045*a077);
+  a106=(a041*a082);
+  a105=(a105+a106);
+  a075=(a075+a105);
+  a105=(a064*a075);
+  a104=(a104-a105);
+  a092=(a092+a104);
+  a104=(a060*a092);
+  a105=(a059*a098);
+  a104=(a104+a105);
+  a022=(a022+a104);
+  a104=(a022/a067);
+  a105=(a070/a067);
+  a066=(a066+a066);
+  a106=(a058*a092);
+  a096=(a059*a096);
+  a106=(a106+a096);
+  a106=(a106-a079);
+  a106=(a066*a106);
+  a065=(a065+a065);
+  a022=(a065*a022);
+  a106=(a106+a022);
+  a068=(a068+a068);
+  a022=(a062*a092);
+  a079=(a059*a097);
+  a022=(a022-a079);
+  a100=(a100-a022);
+  a022=(a068*a100);
+  a106=(a106+a022);
+  a069=(a069+a069);
+  a022=(a064*a092);
+  a079=(a059*a086);
+  a022=(a022+a079);
+  a075=(a075+a022);
+  a022=(a069*a075);
+  a106=(a106-a022);
+  a022=(a067+a067);
+  a106=(a106/a022);
+  a079=(a105*a106);
+  a104=(a104-a079);
+  a104=(a026*a104);
+  a079=(a070*a008);
+  a104=(a104+a079);
+  a100=(a100/a067);
+  a079=(a072/a067);
+  a096=(a079*a106);
+  a100=(a100-a096);
+  a100=(a073*a100);
+  a096=(a072*a024);
+  a100=(a100+a096);
+  a104=(a104+a100);
+  a100=(a074*a033);
+  a075=(a075/a067);
+  a096=(a074/a067);
+  a107=(a096*a106);
+  a075=(a075+a107);
+  a075=(a003*a075);
+  a100=(a100-a075);
+  a104=(a104+a100);
+  a104=(a104/a067);
+  a100=(a071/a067);
+  a106=(a100*a106);
+  a104=(a104-a106);
+  a106=(a002*a104);
+  a076=(a076+a106);
+  a023=(a023-a076);
+  a076=(a062*a073);
+  a106=(a060*a026);
+  a076=(a076-a106);
+  a106=(a064*a003);
+  a076=(a076+a106);
+  a106=(a059*a071);
+  a076=(a076-a106);
+  a076=(a076/a054);
+  a094=(a076*a094);
+  a106=(a062*a024);
+  a097=(a073*a097);
+  a106=(a106-a097);
+  a098=(a026*a098);
+  a097=(a060*a008);
+  a098=(a098+a097);
+  a106=(a106-a098);
+  a086=(a003*a086);
+  a098=(a064*a033);
+  a086=(a086+a098);
+  a106=(a106+a086);
+  a092=(a071*a092);
+  a086=(a059*a104);
+  a092=(a092+a086);
+  a106=(a106-a092);
+  a106=(a106/a054);
+  a092=(a076/a054);
+  a095=(a092*a095);
+  a106=(a106-a095);
+  a095=(a048*a106);
+  a094=(a094+a095);
+  a023=(a023-a094);
+  a008=(a040*a008);
+  a080=(a026*a080);
+  a008=(a008-a080);
+  a024=(a038*a024);
+  a091=(a073*a091);
+  a024=(a024-a091);
+  a008=(a008+a024);
+  a082=(a003*a082);
+  a033=(a045*a033);
+  a082=(a082+a033);
+  a008=(a008+a082);
+  a077=(a071*a077);
+  a082=(a041*a104);
+  a077=(a077+a082);
+  a008=(a008-a077);
+  a019=(a076*a019);
+  a077=(a050*a106);
+  a019=(a019+a077);
+  a008=(a008-a019);
+  a008=(a008/a037);
+  a019=(a040*a026);
+  a077=(a038*a073);
+  a019=(a019+a077);
+  a077=(a045*a003);
+  a019=(a019+a077);
+  a077=(a041*a071);
+  a019=(a019-a077);
+  a077=(a050*a076);
+  a019=(a019-a077);
+  a019=(a019/a037);
+  a077=(a019/a037);
+  a083=(a077*a083);
+  a008=(a008-a083);
+  a008=(a009*a008);
+  a031=(a019*a031);
+  a008=(a008-a031);
+  a023=(a023+a008);
+  a023=(a023/a005);
+  a008=(a009*a026);
+  a031=(a021*a003);
+  a008=(a008+a031);
+  a031=(a002*a071);
+  a008=(a008-a031);
+  a031=(a048*a076);
+  a008=(a008-a031);
+  a031=(a009*a019);
+  a008=(a008+a031);
+  a008=(a008/a005);
+  a008=(a008/a005);
+  a029=(a008*a029);
+  a023=(a023-a029);
+  a023=(-a023);
+  if (res[0]!=0) res[0][3]=a023;
+  if (res[0]!=0) res[0][4]=a106;
+  a104=(-a104);
+  if (res[0]!=0) res[0][5]=a104;
+  a104=(a009*a004);
+  a104=(a104+a093);
+  a093=(a070*a004);
+  a106=(a074*a010);
+  a093=(a093+a106);
+  a093=(a093/a067);
+  a106=(a002*a093);
+  a104=(a104-a106);
+  a106=(a064*a010);
+  a023=(a060*a004);
+  a106=(a106-a023);
+  a023=(a059*a093);
+  a106=(a106-a023);
+  a106=(a106/a054);
+  a023=(a048*a106);
+  a104=(a104-a023);
+  a023=(a040*a004);
+  a029=(a045*a010);
+  a023=(a023+a029);
+  a029=(a041*a093);
+  a023=(a023-a029);
+  a029=(a050*a106);
+  a023=(a023-a029);
+  a023=(a023/a037);
+  a023=(a009*a023);
+  a104=(a104+a023);
+  a104=(a104/a005);
+  a104=(-a104);
+  if (res[0]!=0) res[0][6]=a104;
+  if (res[0]!=0) res[0][7]=a106;
+  a093=(-a093);
+  if (res[0]!=0) res[0][8]=a093;
+  a093=(a021*a007);
+  a106=(a072*a004);
+  a104=(a074*a007);
+  a106=(a106+a104);
+  a106=(a106/a067);
+  a104=(a002*a106);
+  a093=(a093-a104);
+  a104=(a062*a004);
+  a023=(a064*a007);
+  a104=(a104+a023);
+  a023=(a059*a106);
+  a104=(a104-a023);
+  a104=(a104/a054);
+  a023=(a048*a104);
+  a093=(a093-a023);
+  a023=(a038*a004);
+  a029=(a045*a007);
+  a023=(a023+a029);
+  a029=(a041*a106);
+  a023=(a023-a029);
+  a029=(a050*a104);
+  a023=(a023-a029);
+  a023=(a023/a037);
+  a023=(a009*a023);
+  a093=(a093+a023);
+  a093=(a093/a005);
+  a093=(-a093);
+  if (res[0]!=0) res[0][9]=a093;
+  if (res[0]!=0) res[0][10]=a104;
+  a106=(-a106);
+  if (res[0]!=0) res[0][11]=a106;
+  a106=(a009*a010);
+  a104=(a021*a032);
+  a106=(a106+a104);
+  a104=(a070*a010);
+  a093=(a072*a007);
+  a104=(a104+a093);
+  a093=(a074*a032);
+  a104=(a104+a093);
+  a104=(a104/a067);
+  a093=(a002*a104);
+  a106=(a106-a093);
+  a093=(a062*a007);
+  a023=(a060*a010);
+  a093=(a093-a023);
+  a023=(a064*a032);
+  a093=(a093+a023);
+  a023=(a059*a104);
+  a093=(a093-a023);
+  a093=(a093/a054);
+  a023=(a048*a093);
+  a106=(a106-a023);
+  a023=(a040*a010);
+  a029=(a038*a007);
+  a023=(a023+a029);
+  a029=(a045*a032);
+  a023=(a023+a029);
+  a029=(a041*a104);
+  a023=(a023-a029);
+  a029=(a050*a093);
+  a023=(a023-a029);
+  a023=(a023/a037);
+  a023=(a009*a023);
+  a106=(a106+a023);
+  a106=(a106/a005);
+  a106=(-a106);
+  if (res[0]!=0) res[0][12]=a106;
+  if (res[0]!=0) res[0][13]=a093;
+  a104=(-a104);
+  if (res[0]!=0) res[0][14]=a104;
+  a014=cos(a014);
+  a013=(a013*a014);
+  a016=(a016*a013);
+  a016=(a012*a016);
+  a014=(a020*a016);
+  a104=(a009*a014);
+  a028=(a028*a016);
+  a028=(a028/a030);
+  a027=(a027*a028);
+  a030=(a026*a027);
+  a104=(a104-a030);
+  a030=(a016/a005);
+  a011=(a011*a028);
+  a030=(a030-a011);
+  a011=(a003*a030);
+  a025=(a025*a016);
+  a015=sin(a015);
+  a015=(a015*a013);
+  a006=(a006*a015);
+  a015=(a020*a006);
+  a025=(a025-a015);
+  a017=(a017*a013);
+  a012=(a012*a017);
+  a018=(a018*a012);
+  a025=(a025-a018);
+  a018=(a021*a025);
+  a011=(a011+a018);
+  a104=(a104+a011);
+  a011=(a009*a016);
+  a010=(a010*a027);
+  a011=(a011-a010);
+  a032=(a032*a030);
+  a010=(a021*a006);
+  a032=(a032-a010);
+  a011=(a011+a032);
+  a032=(a071*a011);
+  a010=(a009*a011);
+  a018=(a002*a027);
+  a010=(a010-a018);
+  a016=(a016-a010);
+  a010=(a040*a016);
+  a078=(a078*a027);
+  a018=(a078/a037);
+  a017=(a009*a030);
+  a013=(a021*a027);
+  a017=(a017-a013);
+  a039=(a039*a017);
+  a013=(a000*a027);
+  a085=(a085*a028);
+  a015=(a009*a085);
+  a013=(a013+a015);
+  a036=(a036*a013);
+  a035=(a035*a078);
+  a036=(a036+a035);
+  a039=(a039-a036);
+  a039=(a039/a087);
+  a081=(a081*a039);
+  a018=(a018+a081);
+  a034=(a034*a018);
+  a010=(a010-a034);
+  a034=(a000*a011);
+  a081=(a002*a085);
+  a034=(a034-a081);
+  a081=(a043*a034);
+  a013=(a013/a037);
+  a089=(a089*a039);
+  a013=(a013+a089);
+  a042=(a042*a013);
+  a081=(a081-a042);
+  a010=(a010-a081);
+  a081=(a038*a012);
+  a090=(a090*a039);
+  a042=(a007*a090);
+  a081=(a081+a042);
+  a010=(a010-a081);
+  a017=(a017/a037);
+  a088=(a088*a039);
+  a017=(a017-a088);
+  a044=(a044*a017);
+  a011=(a021*a011);
+  a088=(a002*a030);
+  a011=(a011+a088);
+  a006=(a006+a011);
+  a011=(a045*a006);
+  a044=(a044-a011);
+  a010=(a010+a044);
+  a044=(a040*a010);
+  a011=(a041*a018);
+  a044=(a044-a011);
+  a016=(a016-a044);
+  a044=(a043*a010);
+  a011=(a041*a013);
+  a044=(a044-a011);
+  a034=(a034+a044);
+  a044=(a058*a034);
+  a007=(a007*a030);
+  a011=(a021*a012);
+  a007=(a007-a011);
+  a000=(a000*a007);
+  a085=(a048*a085);
+  a000=(a000-a085);
+  a051=(a051*a017);
+  a021=(a021*a007);
+  a030=(a048*a030);
+  a021=(a021+a030);
+  a021=(a012+a021);
+  a030=(a045*a021);
+  a051=(a051-a030);
+  a004=(a004*a090);
+  a030=(a043*a000);
+  a049=(a049*a013);
+  a030=(a030-a049);
+  a049=(a009*a007);
+  a085=(a048*a027);
+  a049=(a049-a085);
+  a085=(a040*a049);
+  a052=(a052*a018);
+  a085=(a085-a052);
+  a030=(a030+a085);
+  a004=(a004+a030);
+  a051=(a051-a004);
+  a043=(a043*a051);
+  a013=(a050*a013);
+  a043=(a043-a013);
+  a000=(a000+a043);
+  a043=(a000/a054);
+  a053=(a053*a000);
+  a000=(a040*a051);
+  a013=(a050*a018);
+  a000=(a000-a013);
+  a049=(a049+a000);
+  a055=(a055*a049);
+  a053=(a053+a055);
+  a055=(a038*a051);
+  a000=(a050*a090);
+  a055=(a055-a000);
+  a056=(a056*a055);
+  a053=(a053-a056);
+  a056=(a045*a051);
+  a000=(a050*a017);
+  a056=(a056+a000);
+  a021=(a021+a056);
+  a057=(a057*a021);
+  a053=(a053-a057);
+  a053=(a053/a099);
+  a084=(a084*a053);
+  a043=(a043-a084);
+  a047=(a047*a043);
+  a044=(a044+a047);
+  a047=(a060*a016);
+  a049=(a049/a054);
+  a101=(a101*a053);
+  a049=(a049-a101);
+  a046=(a046*a049);
+  a047=(a047+a046);
+  a044=(a044-a047);
+  a047=(a038*a010);
+  a046=(a041*a090);
+  a047=(a047-a046);
+  a047=(a012+a047);
+  a046=(a062*a047);
+  a055=(a055/a054);
+  a103=(a103*a053);
+  a055=(a055+a103);
+  a061=(a061*a055);
+  a046=(a046+a061);
+  a044=(a044-a046);
+  a046=(a045*a010);
+  a061=(a041*a017);
+  a046=(a046+a061);
+  a006=(a006+a046);
+  a046=(a064*a006);
+  a021=(a021/a054);
+  a102=(a102*a053);
+  a021=(a021+a102);
+  a063=(a063*a021);
+  a046=(a046+a063);
+  a044=(a044-a046);
+  a046=(a060*a044);
+  a063=(a059*a049);
+  a046=(a046+a063);
+  a016=(a016+a046);
+  a046=(a016/a067);
+  a058=(a058*a044);
+  a043=(a059*a043);
+  a058=(a058+a043);
+  a058=(a058-a034);
+  a066=(a066*a058);
+  a065=(a065*a016);
+  a066=(a066+a065);
+  a065=(a062*a044);
+  a016=(a059*a055);
+  a065=(a065-a016);
+  a047=(a047+a065);
+  a068=(a068*a047);
+  a066=(a066-a068);
+  a068=(a064*a044);
+  a065=(a059*a021);
+  a068=(a068-a065);
+  a006=(a006+a068);
+  a069=(a069*a006);
+  a066=(a066-a069);
+  a066=(a066/a022);
+  a105=(a105*a066);
+  a046=(a046-a105);
+  a046=(a026*a046);
+  a070=(a070*a014);
+  a046=(a046+a070);
+  a047=(a047/a067);
+  a079=(a079*a066);
+  a047=(a047+a079);
+  a047=(a073*a047);
+  a020=(a020*a012);
+  a072=(a072*a020);
+  a047=(a047+a072);
+  a046=(a046-a047);
+  a074=(a074*a025);
+  a006=(a006/a067);
+  a096=(a096*a066);
+  a006=(a006+a096);
+  a006=(a003*a006);
+  a074=(a074-a006);
+  a046=(a046+a074);
+  a046=(a046/a067);
+  a100=(a100*a066);
+  a046=(a046-a100);
+  a002=(a002*a046);
+  a032=(a032+a002);
+  a104=(a104-a032);
+  a007=(a076*a007);
+  a064=(a064*a025);
+  a021=(a003*a021);
+  a064=(a064-a021);
+  a055=(a073*a055);
+  a062=(a062*a020);
+  a055=(a055+a062);
+  a049=(a026*a049);
+  a060=(a060*a014);
+  a049=(a049+a060);
+  a055=(a055+a049);
+  a064=(a064-a055);
+  a044=(a071*a044);
+  a059=(a059*a046);
+  a044=(a044+a059);
+  a064=(a064-a044);
+  a064=(a064/a054);
+  a092=(a092*a053);
+  a064=(a064-a092);
+  a048=(a048*a064);
+  a007=(a007+a048);
+  a104=(a104-a007);
+  a040=(a040*a014);
+  a026=(a026*a018);
+  a040=(a040-a026);
+  a073=(a073*a090);
+  a038=(a038*a020);
+  a073=(a073+a038);
+  a040=(a040-a073);
+  a003=(a003*a017);
+  a045=(a045*a025);
+  a003=(a003+a045);
+  a040=(a040+a003);
+  a071=(a071*a010);
+  a041=(a041*a046);
+  a071=(a071+a041);
+  a040=(a040-a071);
+  a076=(a076*a051);
+  a050=(a050*a064);
+  a076=(a076+a050);
+  a040=(a040-a076);
+  a040=(a040/a037);
+  a077=(a077*a039);
+  a040=(a040-a077);
+  a009=(a009*a040);
+  a019=(a019*a027);
+  a009=(a009-a019);
+  a104=(a104+a009);
+  a104=(a104/a005);
+  a008=(a008*a028);
+  a104=(a104-a008);
+  a104=(-a104);
+  if (res[0]!=0) res[0][15]=a104;
+  if (res[0]!=0) res[0][16]=a064;
+  a046=(-a046);
+  if (res[0]!=0) res[0][17]=a046;
+  if (res[0]!=0) res[0][18]=a001;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f262(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_neg_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s21;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_neg_jac:(x[7],p[16])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f263(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23223,7 +48089,7 @@ static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f130(arg, res, iw, w, mem);
+  return casadi_f263(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_alloc_mem(void) {
@@ -23288,7 +48154,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s21;
     default: return 0;
   }
 }
@@ -23309,8 +48175,1244 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_reset_impact_slip_pos:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_neg_reverses:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f264(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a11=cos(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=sin(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a09=(a00+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a08=(a08-a11);
+  a07=(a07*a02);
+  a01=(a07*a01);
+  a08=(a08+a01);
+  a01=casadi_sq(a08);
+  a01=(a04-a01);
+  a02=(a03*a01);
+  a00=cos(a00);
+  a05=(a05*a00);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a02=(a02-a00);
+  a01=(a01/a02);
+  a00=arg[0]? arg[0][3] : 0;
+  a06=arg[0]? arg[0][4] : 0;
+  a09=arg[1]? arg[1][11] : 0;
+  a11=(a01/a09);
+  a12=(a05*a08);
+  a12=(a12/a02);
+  a11=(a11-a12);
+  a11=(a06*a11);
+  a13=casadi_sq(a05);
+  a04=(a04-a13);
+  a04=(a04/a02);
+  a13=(a12/a09);
+  a13=(a04-a13);
+  a11=(a11/a13);
+  a11=(a00+a11);
+  a14=(a09*a12);
+  a14=(a01+a14);
+  a15=(a11/a14);
+  a16=(a06/a09);
+  a16=(a16/a13);
+  a15=(a15-a16);
+  a01=(a01*a15);
+  a01=(a01-a00);
+  a13=(a06/a13);
+  a09=(a09*a11);
+  a09=(a09/a14);
+  a13=(a13+a09);
+  a12=(a12*a13);
+  a01=(a01+a12);
+  if (res[0]!=0) res[0][3]=a01;
+  a05=(a08*a05);
+  a05=(a05/a02);
+  a05=(a05*a15);
+  a06=(a06-a05);
+  a04=(a04*a13);
+  a06=(a06-a04);
+  if (res[0]!=0) res[0][4]=a06;
+  a06=arg[0]? arg[0][5] : 0;
+  a07=(a07/a02);
+  a07=(a07*a15);
+  a06=(a06+a07);
+  a03=(a03*a08);
+  a03=(a03/a02);
+  a03=(a03*a13);
+  a06=(a06+a03);
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=3.1415926535897931e+00;
+  a06=(a06+a10);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f264(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_neg_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_neg_reverses_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f265(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a11=cos(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=sin(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a09=(a00+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a08=(a08-a11);
+  a07=(a07*a02);
+  a01=(a07*a01);
+  a08=(a08+a01);
+  a01=casadi_sq(a08);
+  a01=(a04-a01);
+  a02=(a03*a01);
+  a00=cos(a00);
+  a05=(a05*a00);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a02=(a02-a00);
+  a01=(a01/a02);
+  a00=arg[0]? arg[0][3] : 0;
+  a06=arg[0]? arg[0][4] : 0;
+  a09=arg[1]? arg[1][11] : 0;
+  a11=(a01/a09);
+  a12=(a05*a08);
+  a12=(a12/a02);
+  a11=(a11-a12);
+  a11=(a06*a11);
+  a13=casadi_sq(a05);
+  a04=(a04-a13);
+  a04=(a04/a02);
+  a13=(a12/a09);
+  a13=(a04-a13);
+  a11=(a11/a13);
+  a11=(a00+a11);
+  a14=(a09*a12);
+  a14=(a01+a14);
+  a15=(a11/a14);
+  a16=(a06/a09);
+  a16=(a16/a13);
+  a15=(a15-a16);
+  a01=(a01*a15);
+  a01=(a01-a00);
+  a13=(a06/a13);
+  a09=(a09*a11);
+  a09=(a09/a14);
+  a13=(a13+a09);
+  a12=(a12*a13);
+  a01=(a01+a12);
+  if (res[0]!=0) res[0][3]=a01;
+  a05=(a08*a05);
+  a05=(a05/a02);
+  a05=(a05*a15);
+  a06=(a06-a05);
+  a04=(a04*a13);
+  a06=(a06-a04);
+  if (res[0]!=0) res[0][4]=a06;
+  a06=arg[0]? arg[0][5] : 0;
+  a07=(a07/a02);
+  a07=(a07*a15);
+  a06=(a06+a07);
+  a03=(a03*a08);
+  a03=(a03/a02);
+  a03=(a03*a13);
+  a06=(a06+a03);
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  a06=3.1415926535897931e+00;
+  a06=(a06+a10);
+  if (res[0]!=0) res[0][6]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f265(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_reverses_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_reverses_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_neg_reverses_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_reverses_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_reverses_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_reverses_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_reverses_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_neg_reverses_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f266(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[0]? arg[0][3] : 0;
+  a03=arg[0]? arg[0][4] : 0;
+  a04=arg[1]? arg[1][0] : 0;
+  a05=arg[1]? arg[1][1] : 0;
+  a06=(a04+a05);
+  a07=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a07=(a07+a08);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a07=(a07+a09);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a07=(a07+a10);
+  a10=arg[1]? arg[1][2] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a05);
+  a07=(a07+a11);
+  a11=-2.;
+  a11=(a11*a09);
+  a11=(a11*a10);
+  a11=(a11*a05);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a14=sin(a13);
+  a14=(a12*a14);
+  a15=cos(a14);
+  a15=(a11*a15);
+  a07=(a07+a15);
+  a07=(a06*a07);
+  a08=(a08*a04);
+  a04=arg[0]? arg[0][2] : 0;
+  a15=sin(a04);
+  a16=(a08*a15);
+  a09=(a09*a05);
+  a17=(a04+a14);
+  a18=sin(a17);
+  a19=(a09*a18);
+  a20=(a16-a19);
+  a10=(a10*a05);
+  a15=(a10*a15);
+  a20=(a20+a15);
+  a05=casadi_sq(a20);
+  a05=(a07-a05);
+  a21=(a06*a05);
+  a04=cos(a04);
+  a08=(a08*a04);
+  a17=cos(a17);
+  a22=(a09*a17);
+  a08=(a08-a22);
+  a10=(a10*a04);
+  a08=(a08+a10);
+  a10=(a06*a08);
+  a04=(a08*a10);
+  a21=(a21-a04);
+  a05=(a05/a21);
+  a04=arg[1]? arg[1][11] : 0;
+  a22=(a05/a04);
+  a23=(a08*a20);
+  a23=(a23/a21);
+  a22=(a22-a23);
+  a24=(a03*a22);
+  a25=casadi_sq(a08);
+  a07=(a07-a25);
+  a07=(a07/a21);
+  a26=(a23/a04);
+  a26=(a07-a26);
+  a24=(a24/a26);
+  a02=(a02+a24);
+  a27=(a04*a23);
+  a27=(a05+a27);
+  a28=(a02/a27);
+  a29=(a03/a04);
+  a29=(a29/a26);
+  a30=(a28-a29);
+  a31=(a05/a21);
+  a32=(a20+a20);
+  a33=(a32*a08);
+  a34=(a06*a33);
+  a19=(a19-a16);
+  a19=(a19-a15);
+  a15=(a10*a19);
+  a16=(a06*a19);
+  a35=(a08*a16);
+  a15=(a15+a35);
+  a34=(a34+a15);
+  a15=(a31*a34);
+  a33=(a33/a21);
+  a15=(a15-a33);
+  a33=(a30*a15);
+  a35=(a15/a04);
+  a36=(a20*a19);
+  a37=(a36+a25);
+  a37=(a37/a21);
+  a38=(a23/a21);
+  a39=(a38*a34);
+  a37=(a37+a39);
+  a35=(a35-a37);
+  a35=(a03*a35);
+  a35=(a35/a26);
+  a24=(a24/a26);
+  a39=(a07/a21);
+  a40=(a39*a34);
+  a41=(a08+a08);
+  a19=(a41*a19);
+  a19=(a19/a21);
+  a40=(a40-a19);
+  a19=(a37/a04);
+  a19=(a40-a19);
+  a42=(a24*a19);
+  a35=(a35-a42);
+  a42=(a35/a27);
+  a28=(a28/a27);
+  a43=(a04*a37);
+  a15=(a15+a43);
+  a43=(a28*a15);
+  a42=(a42-a43);
+  a29=(a29/a26);
+  a43=(a29*a19);
+  a42=(a42+a43);
+  a43=(a05*a42);
+  a33=(a33+a43);
+  a43=(a03/a26);
+  a02=(a04*a02);
+  a02=(a02/a27);
+  a44=(a43+a02);
+  a37=(a44*a37);
+  a35=(a04*a35);
+  a35=(a35/a27);
+  a02=(a02/a27);
+  a15=(a02*a15);
+  a35=(a35-a15);
+  a43=(a43/a26);
+  a19=(a43*a19);
+  a35=(a35-a19);
+  a19=(a23*a35);
+  a37=(a37+a19);
+  a33=(a33+a37);
+  if (res[0]!=0) res[0][3]=a33;
+  a25=(a25+a36);
+  a25=(a25/a21);
+  a36=(a20*a08);
+  a36=(a36/a21);
+  a33=(a36/a21);
+  a37=(a33*a34);
+  a25=(a25+a37);
+  a25=(a30*a25);
+  a37=(a36*a42);
+  a25=(a25+a37);
+  a40=(a44*a40);
+  a37=(a07*a35);
+  a40=(a40+a37);
+  a25=(a25+a40);
+  a25=(-a25);
+  if (res[0]!=0) res[0][4]=a25;
+  a16=(a16/a21);
+  a25=(a10/a21);
+  a40=(a25/a21);
+  a37=(a40*a34);
+  a16=(a16+a37);
+  a16=(a30*a16);
+  a42=(a25*a42);
+  a16=(a16+a42);
+  a42=(a06*a20);
+  a42=(a42/a21);
+  a37=(a42/a21);
+  a34=(a37*a34);
+  a34=(a25+a34);
+  a34=(a44*a34);
+  a35=(a42*a35);
+  a34=(a34+a35);
+  a16=(a16+a34);
+  a16=(-a16);
+  if (res[0]!=0) res[0][5]=a16;
+  a16=(a05/a27);
+  a16=(a16+a00);
+  a34=(a04/a27);
+  a35=(a23*a34);
+  a16=(a16+a35);
+  if (res[0]!=0) res[0][6]=a16;
+  a16=(a36/a27);
+  a35=(a07*a34);
+  a16=(a16+a35);
+  a16=(-a16);
+  if (res[0]!=0) res[0][7]=a16;
+  a16=(a25/a27);
+  a34=(a42*a34);
+  a16=(a16+a34);
+  a16=(-a16);
+  if (res[0]!=0) res[0][8]=a16;
+  a22=(a22/a26);
+  a16=(a22/a27);
+  a34=(1./a26);
+  a35=(a34/a04);
+  a16=(a16-a35);
+  a35=(a05*a16);
+  a22=(a04*a22);
+  a22=(a22/a27);
+  a34=(a34+a22);
+  a22=(a23*a34);
+  a35=(a35+a22);
+  if (res[0]!=0) res[0][9]=a35;
+  a35=(a36*a16);
+  a35=(a01-a35);
+  a22=(a07*a34);
+  a35=(a35-a22);
+  if (res[0]!=0) res[0][10]=a35;
+  a16=(a25*a16);
+  a34=(a42*a34);
+  a16=(a16+a34);
+  a16=(-a16);
+  if (res[0]!=0) res[0][11]=a16;
+  if (res[0]!=0) res[0][12]=a00;
+  a13=cos(a13);
+  a12=(a12*a13);
+  a17=(a17*a12);
+  a17=(a09*a17);
+  a32=(a32*a17);
+  a14=sin(a14);
+  a14=(a14*a12);
+  a11=(a11*a14);
+  a11=(a06*a11);
+  a32=(a32-a11);
+  a14=(a32/a21);
+  a32=(a06*a32);
+  a18=(a18*a12);
+  a09=(a09*a18);
+  a10=(a10*a09);
+  a18=(a06*a09);
+  a12=(a08*a18);
+  a10=(a10+a12);
+  a32=(a32-a10);
+  a31=(a31*a32);
+  a14=(a14-a31);
+  a31=(a30*a14);
+  a10=(a14/a04);
+  a20=(a20*a09);
+  a08=(a08*a17);
+  a20=(a20-a08);
+  a20=(a20/a21);
+  a38=(a38*a32);
+  a38=(a20-a38);
+  a10=(a10-a38);
+  a03=(a03*a10);
+  a03=(a03/a26);
+  a41=(a41*a09);
+  a11=(a11+a41);
+  a11=(a11/a21);
+  a39=(a39*a32);
+  a11=(a11+a39);
+  a39=(a38/a04);
+  a39=(a11+a39);
+  a24=(a24*a39);
+  a03=(a03+a24);
+  a24=(a03/a27);
+  a41=(a04*a38);
+  a14=(a14+a41);
+  a28=(a28*a14);
+  a24=(a24-a28);
+  a29=(a29*a39);
+  a24=(a24-a29);
+  a05=(a05*a24);
+  a31=(a31+a05);
+  a38=(a44*a38);
+  a43=(a43*a39);
+  a04=(a04*a03);
+  a04=(a04/a27);
+  a02=(a02*a14);
+  a04=(a04-a02);
+  a43=(a43+a04);
+  a23=(a23*a43);
+  a38=(a38+a23);
+  a31=(a31+a38);
+  if (res[0]!=0) res[0][13]=a31;
+  a33=(a33*a32);
+  a20=(a20-a33);
+  a20=(a30*a20);
+  a36=(a36*a24);
+  a20=(a20+a36);
+  a07=(a07*a43);
+  a11=(a44*a11);
+  a07=(a07-a11);
+  a20=(a20+a07);
+  a20=(-a20);
+  if (res[0]!=0) res[0][14]=a20;
+  a18=(a18/a21);
+  a40=(a40*a32);
+  a18=(a18-a40);
+  a30=(a30*a18);
+  a25=(a25*a24);
+  a30=(a30+a25);
+  a42=(a42*a43);
+  a06=(a06*a17);
+  a06=(a06/a21);
+  a37=(a37*a32);
+  a06=(a06+a37);
+  a44=(a44*a06);
+  a42=(a42-a44);
+  a30=(a30+a42);
+  a30=(-a30);
+  if (res[0]!=0) res[0][15]=a30;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f266(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_neg_reverses_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f267(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[0]? arg[0][3] : 0;
+  a03=arg[0]? arg[0][4] : 0;
+  a04=arg[1]? arg[1][0] : 0;
+  a05=arg[1]? arg[1][1] : 0;
+  a06=(a04+a05);
+  a07=arg[1]? arg[1][5] : 0;
+  a08=arg[1]? arg[1][6] : 0;
+  a07=(a07+a08);
+  a08=arg[1]? arg[1][3] : 0;
+  a09=casadi_sq(a08);
+  a09=(a09*a04);
+  a07=(a07+a09);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a07=(a07+a10);
+  a10=arg[1]? arg[1][2] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a05);
+  a07=(a07+a11);
+  a11=-2.;
+  a11=(a11*a09);
+  a11=(a11*a10);
+  a11=(a11*a05);
+  a12=arg[1]? arg[1][10] : 0;
+  a13=arg[0]? arg[0][6] : 0;
+  a14=sin(a13);
+  a14=(a12*a14);
+  a15=cos(a14);
+  a15=(a11*a15);
+  a07=(a07+a15);
+  a07=(a06*a07);
+  a08=(a08*a04);
+  a04=arg[0]? arg[0][2] : 0;
+  a15=sin(a04);
+  a16=(a08*a15);
+  a09=(a09*a05);
+  a17=(a04+a14);
+  a18=sin(a17);
+  a19=(a09*a18);
+  a20=(a16-a19);
+  a10=(a10*a05);
+  a15=(a10*a15);
+  a20=(a20+a15);
+  a05=casadi_sq(a20);
+  a05=(a07-a05);
+  a21=(a06*a05);
+  a04=cos(a04);
+  a08=(a08*a04);
+  a17=cos(a17);
+  a22=(a09*a17);
+  a08=(a08-a22);
+  a10=(a10*a04);
+  a08=(a08+a10);
+  a10=(a06*a08);
+  a04=(a08*a10);
+  a21=(a21-a04);
+  a05=(a05/a21);
+  a04=arg[1]? arg[1][11] : 0;
+  a22=(a05/a04);
+  a23=(a08*a20);
+  a23=(a23/a21);
+  a22=(a22-a23);
+  a24=(a03*a22);
+  a25=casadi_sq(a08);
+  a07=(a07-a25);
+  a07=(a07/a21);
+  a26=(a23/a04);
+  a26=(a07-a26);
+  a24=(a24/a26);
+  a02=(a02+a24);
+  a27=(a04*a23);
+  a27=(a05+a27);
+  a28=(a02/a27);
+  a29=(a03/a04);
+  a29=(a29/a26);
+  a30=(a28-a29);
+  a31=(a05/a21);
+  a32=(a20+a20);
+  a33=(a32*a08);
+  a34=(a06*a33);
+  a19=(a19-a16);
+  a19=(a19-a15);
+  a15=(a10*a19);
+  a16=(a06*a19);
+  a35=(a08*a16);
+  a15=(a15+a35);
+  a34=(a34+a15);
+  a15=(a31*a34);
+  a33=(a33/a21);
+  a15=(a15-a33);
+  a33=(a30*a15);
+  a35=(a15/a04);
+  a36=(a20*a19);
+  a37=(a36+a25);
+  a37=(a37/a21);
+  a38=(a23/a21);
+  a39=(a38*a34);
+  a37=(a37+a39);
+  a35=(a35-a37);
+  a35=(a03*a35);
+  a35=(a35/a26);
+  a24=(a24/a26);
+  a39=(a07/a21);
+  a40=(a39*a34);
+  a41=(a08+a08);
+  a19=(a41*a19);
+  a19=(a19/a21);
+  a40=(a40-a19);
+  a19=(a37/a04);
+  a19=(a40-a19);
+  a42=(a24*a19);
+  a35=(a35-a42);
+  a42=(a35/a27);
+  a28=(a28/a27);
+  a43=(a04*a37);
+  a15=(a15+a43);
+  a43=(a28*a15);
+  a42=(a42-a43);
+  a29=(a29/a26);
+  a43=(a29*a19);
+  a42=(a42+a43);
+  a43=(a05*a42);
+  a33=(a33+a43);
+  a43=(a03/a26);
+  a02=(a04*a02);
+  a02=(a02/a27);
+  a44=(a43+a02);
+  a37=(a44*a37);
+  a35=(a04*a35);
+  a35=(a35/a27);
+  a02=(a02/a27);
+  a15=(a02*a15);
+  a35=(a35-a15);
+  a43=(a43/a26);
+  a19=(a43*a19);
+  a35=(a35-a19);
+  a19=(a23*a35);
+  a37=(a37+a19);
+  a33=(a33+a37);
+  if (res[0]!=0) res[0][3]=a33;
+  a25=(a25+a36);
+  a25=(a25/a21);
+  a36=(a20*a08);
+  a36=(a36/a21);
+  a33=(a36/a21);
+  a37=(a33*a34);
+  a25=(a25+a37);
+  a25=(a30*a25);
+  a37=(a36*a42);
+  a25=(a25+a37);
+  a40=(a44*a40);
+  a37=(a07*a35);
+  a40=(a40+a37);
+  a25=(a25+a40);
+  a25=(-a25);
+  if (res[0]!=0) res[0][4]=a25;
+  a16=(a16/a21);
+  a25=(a10/a21);
+  a40=(a25/a21);
+  a37=(a40*a34);
+  a16=(a16+a37);
+  a16=(a30*a16);
+  a42=(a25*a42);
+  a16=(a16+a42);
+  a42=(a06*a20);
+  a42=(a42/a21);
+  a37=(a42/a21);
+  a34=(a37*a34);
+  a34=(a25+a34);
+  a34=(a44*a34);
+  a35=(a42*a35);
+  a34=(a34+a35);
+  a16=(a16+a34);
+  a16=(-a16);
+  if (res[0]!=0) res[0][5]=a16;
+  a16=(a05/a27);
+  a16=(a16+a00);
+  a34=(a04/a27);
+  a35=(a23*a34);
+  a16=(a16+a35);
+  if (res[0]!=0) res[0][6]=a16;
+  a16=(a36/a27);
+  a35=(a07*a34);
+  a16=(a16+a35);
+  a16=(-a16);
+  if (res[0]!=0) res[0][7]=a16;
+  a16=(a25/a27);
+  a34=(a42*a34);
+  a16=(a16+a34);
+  a16=(-a16);
+  if (res[0]!=0) res[0][8]=a16;
+  a22=(a22/a26);
+  a16=(a22/a27);
+  a34=(1./a26);
+  a35=(a34/a04);
+  a16=(a16-a35);
+  a35=(a05*a16);
+  a22=(a04*a22);
+  a22=(a22/a27);
+  a34=(a34+a22);
+  a22=(a23*a34);
+  a35=(a35+a22);
+  if (res[0]!=0) res[0][9]=a35;
+  a35=(a36*a16);
+  a35=(a01-a35);
+  a22=(a07*a34);
+  a35=(a35-a22);
+  if (res[0]!=0) res[0][10]=a35;
+  a16=(a25*a16);
+  a34=(a42*a34);
+  a16=(a16+a34);
+  a16=(-a16);
+  if (res[0]!=0) res[0][11]=a16;
+  if (res[0]!=0) res[0][12]=a00;
+  a13=cos(a13);
+  a12=(a12*a13);
+  a17=(a17*a12);
+  a17=(a09*a17);
+  a32=(a32*a17);
+  a14=sin(a14);
+  a14=(a14*a12);
+  a11=(a11*a14);
+  a11=(a06*a11);
+  a32=(a32-a11);
+  a14=(a32/a21);
+  a32=(a06*a32);
+  a18=(a18*a12);
+  a09=(a09*a18);
+  a10=(a10*a09);
+  a18=(a06*a09);
+  a12=(a08*a18);
+  a10=(a10+a12);
+  a32=(a32-a10);
+  a31=(a31*a32);
+  a14=(a14-a31);
+  a31=(a30*a14);
+  a10=(a14/a04);
+  a20=(a20*a09);
+  a08=(a08*a17);
+  a20=(a20-a08);
+  a20=(a20/a21);
+  a38=(a38*a32);
+  a38=(a20-a38);
+  a10=(a10-a38);
+  a03=(a03*a10);
+  a03=(a03/a26);
+  a41=(a41*a09);
+  a11=(a11+a41);
+  a11=(a11/a21);
+  a39=(a39*a32);
+  a11=(a11+a39);
+  a39=(a38/a04);
+  a39=(a11+a39);
+  a24=(a24*a39);
+  a03=(a03+a24);
+  a24=(a03/a27);
+  a41=(a04*a38);
+  a14=(a14+a41);
+  a28=(a28*a14);
+  a24=(a24-a28);
+  a29=(a29*a39);
+  a24=(a24-a29);
+  a05=(a05*a24);
+  a31=(a31+a05);
+  a38=(a44*a38);
+  a43=(a43*a39);
+  a04=(a04*a03);
+  a04=(a04/a27);
+  a02=(a02*a14);
+  a04=(a04-a02);
+  a43=(a43+a04);
+  a23=(a23*a43);
+  a38=(a38+a23);
+  a31=(a31+a38);
+  if (res[0]!=0) res[0][13]=a31;
+  a33=(a33*a32);
+  a20=(a20-a33);
+  a20=(a30*a20);
+  a36=(a36*a24);
+  a20=(a20+a36);
+  a07=(a07*a43);
+  a11=(a44*a11);
+  a07=(a07-a11);
+  a20=(a20+a07);
+  a20=(-a20);
+  if (res[0]!=0) res[0][14]=a20;
+  a18=(a18/a21);
+  a40=(a40*a32);
+  a18=(a18-a40);
+  a30=(a30*a18);
+  a25=(a25*a24);
+  a30=(a30+a25);
+  a42=(a42*a43);
+  a06=(a06*a17);
+  a06=(a06/a21);
+  a37=(a37*a32);
+  a06=(a06+a37);
+  a44=(a44*a06);
+  a42=(a42-a44);
+  a30=(a30+a42);
+  a30=(-a30);
+  if (res[0]!=0) res[0][15]=a30;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f267(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_neg_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_neg_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_neg_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_neg_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_pos:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f268(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -23540,7 +49642,7 @@ static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f131(arg, res, iw, w, mem);
+  return casadi_f268(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_alloc_mem(void) {
@@ -23626,8 +49728,1331 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_impact_slip_pos_jac:(x[7],p[14])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_pos_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f269(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=1.;
+  a05=casadi_sq(a03);
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=(a05*a01);
+  a07=cos(a00);
+  a08=(a06*a07);
+  a09=arg[1]? arg[1][4] : 0;
+  a10=(a09*a02);
+  a11=arg[1]? arg[1][10] : 0;
+  a12=arg[0]? arg[0][6] : 0;
+  a13=sin(a12);
+  a11=(a11*a13);
+  a13=(a00+a11);
+  a14=cos(a13);
+  a14=(a10*a14);
+  a08=(a08-a14);
+  a14=arg[1]? arg[1][2] : 0;
+  a15=(a14*a02);
+  a07=(a15*a07);
+  a08=(a08+a07);
+  a07=casadi_sq(a08);
+  a04=(a04+a07);
+  a04=sqrt(a04);
+  a07=(a03/a04);
+  a16=arg[0]? arg[0][5] : 0;
+  a17=(a16*a08);
+  a18=arg[0]? arg[0][3] : 0;
+  a19=(a18*a03);
+  a17=(a17+a19);
+  a19=(a07*a17);
+  a20=(a08/a04);
+  a21=arg[1]? arg[1][5] : 0;
+  a22=arg[1]? arg[1][6] : 0;
+  a21=(a21+a22);
+  a05=casadi_sq(a05);
+  a05=(a05*a01);
+  a21=(a21+a05);
+  a05=casadi_sq(a09);
+  a05=(a05*a02);
+  a21=(a21+a05);
+  a05=casadi_sq(a14);
+  a05=(a05*a02);
+  a21=(a21+a05);
+  a05=-2.;
+  a05=(a05*a09);
+  a05=(a05*a14);
+  a05=(a05*a02);
+  a11=cos(a11);
+  a05=(a05*a11);
+  a21=(a21+a05);
+  a05=(a16*a21);
+  a18=(a18*a08);
+  a05=(a05+a18);
+  a18=arg[0]? arg[0][4] : 0;
+  a00=sin(a00);
+  a06=(a06*a00);
+  a13=sin(a13);
+  a10=(a10*a13);
+  a06=(a06-a10);
+  a15=(a15*a00);
+  a06=(a06+a15);
+  a15=(a18*a06);
+  a05=(a05+a15);
+  a15=(a20*a05);
+  a19=(a19+a15);
+  a15=(a08*a07);
+  a00=(a21*a20);
+  a15=(a15+a00);
+  a00=(a15*a07);
+  a08=(a08-a00);
+  a00=-1.;
+  a10=casadi_sq(a07);
+  a10=(a00+a10);
+  a00=(a00/a04);
+  a13=(a07*a00);
+  a11=casadi_sq(a13);
+  a02=casadi_sq(a10);
+  a11=(a11+a02);
+  a02=arg[1]? arg[1][11] : 0;
+  a14=casadi_sq(a02);
+  a11=(a11+a14);
+  a14=(a07*a20);
+  a09=casadi_sq(a14);
+  a11=(a11+a09);
+  a11=sqrt(a11);
+  a10=(a10/a11);
+  a09=(a08*a10);
+  a01=(a15*a00);
+  a13=(a13/a11);
+  a22=(a01*a13);
+  a09=(a09-a22);
+  a02=(a02/a11);
+  a22=(a06*a02);
+  a09=(a09-a22);
+  a22=(a15*a20);
+  a21=(a21-a22);
+  a14=(a14/a11);
+  a22=(a21*a14);
+  a09=(a09+a22);
+  a22=(a09*a10);
+  a08=(a08-a22);
+  a22=(a09*a13);
+  a01=(a01+a22);
+  a22=(a06*a20);
+  a00=(a22*a00);
+  a20=(a22*a20);
+  a20=(a06-a20);
+  a23=(a20*a14);
+  a24=(a00*a13);
+  a25=(a22*a07);
+  a26=(a25*a10);
+  a24=(a24+a26);
+  a26=(a03*a02);
+  a24=(a24+a26);
+  a23=(a23-a24);
+  a13=(a23*a13);
+  a00=(a00+a13);
+  a13=casadi_sq(a00);
+  a24=(a23*a10);
+  a25=(a25+a24);
+  a24=casadi_sq(a25);
+  a13=(a13+a24);
+  a24=(a23*a02);
+  a24=(a03+a24);
+  a26=casadi_sq(a24);
+  a13=(a13+a26);
+  a26=(a23*a14);
+  a20=(a20-a26);
+  a26=casadi_sq(a20);
+  a13=(a13+a26);
+  a13=sqrt(a13);
+  a00=(a00/a13);
+  a26=(a01*a00);
+  a25=(a25/a13);
+  a27=(a08*a25);
+  a26=(a26-a27);
+  a27=(a09*a02);
+  a27=(a06+a27);
+  a24=(a24/a13);
+  a28=(a27*a24);
+  a26=(a26+a28);
+  a28=(a09*a14);
+  a21=(a21-a28);
+  a20=(a20/a13);
+  a28=(a21*a20);
+  a26=(a26+a28);
+  a28=(a26*a25);
+  a08=(a08+a28);
+  a00=(a26*a00);
+  a00=(a00-a01);
+  a00=casadi_sq(a00);
+  a01=casadi_sq(a08);
+  a00=(a00+a01);
+  a01=(a26*a24);
+  a27=(a27-a01);
+  a01=casadi_sq(a27);
+  a00=(a00+a01);
+  a01=(a26*a20);
+  a21=(a21-a01);
+  a01=casadi_sq(a21);
+  a00=(a00+a01);
+  a00=sqrt(a00);
+  a08=(a08/a00);
+  a08=(a08*a17);
+  a27=(a27/a00);
+  a16=(a16*a06);
+  a18=(a18*a03);
+  a16=(a16+a18);
+  a27=(a27*a16);
+  a08=(a08+a27);
+  a21=(a21/a00);
+  a21=(a21*a05);
+  a08=(a08+a21);
+  a08=(a08/a00);
+  a15=(a15*a08);
+  a19=(a19-a15);
+  a24=(a24*a16);
+  a25=(a25*a17);
+  a24=(a24-a25);
+  a20=(a20*a05);
+  a24=(a24+a20);
+  a26=(a26*a08);
+  a24=(a24-a26);
+  a24=(a24/a13);
+  a22=(a22*a24);
+  a19=(a19-a22);
+  a10=(a10*a17);
+  a02=(a02*a16);
+  a10=(a10-a02);
+  a14=(a14*a05);
+  a10=(a10+a14);
+  a09=(a09*a08);
+  a10=(a10-a09);
+  a23=(a23*a24);
+  a10=(a10-a23);
+  a10=(a10/a11);
+  a07=(a07*a10);
+  a19=(a19+a07);
+  a19=(a19/a04);
+  a19=(-a19);
+  if (res[0]!=0) res[0][3]=a19;
+  if (res[0]!=0) res[0][4]=a24;
+  a08=(-a08);
+  if (res[0]!=0) res[0][5]=a08;
+  a08=3.1415926535897931e+00;
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][6]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f269(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_pos_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_pos_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f270(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  a000=-1.;
+  if (res[0]!=0) res[0][0]=a000;
+  a001=1.;
+  if (res[0]!=0) res[0][1]=a001;
+  if (res[0]!=0) res[0][2]=a000;
+  a002=arg[1]? arg[1][0] : 0;
+  a003=arg[1]? arg[1][1] : 0;
+  a004=(a002+a003);
+  a005=casadi_sq(a004);
+  a005=(a001+a005);
+  a006=arg[1]? arg[1][3] : 0;
+  a007=(a006*a002);
+  a008=arg[0]? arg[0][2] : 0;
+  a009=cos(a008);
+  a010=(a007*a009);
+  a011=arg[1]? arg[1][4] : 0;
+  a012=(a011*a003);
+  a013=arg[1]? arg[1][10] : 0;
+  a014=arg[0]? arg[0][6] : 0;
+  a015=sin(a014);
+  a015=(a013*a015);
+  a016=(a008+a015);
+  a017=cos(a016);
+  a018=(a012*a017);
+  a010=(a010-a018);
+  a018=arg[1]? arg[1][2] : 0;
+  a019=(a018*a003);
+  a009=(a019*a009);
+  a010=(a010+a009);
+  a009=casadi_sq(a010);
+  a005=(a005+a009);
+  a005=sqrt(a005);
+  a009=(a004/a005);
+  a020=arg[0]? arg[0][5] : 0;
+  a016=sin(a016);
+  a021=(a012*a016);
+  a008=sin(a008);
+  a007=(a007*a008);
+  a022=(a021-a007);
+  a019=(a019*a008);
+  a022=(a022-a019);
+  a008=(a020*a022);
+  a023=(a009*a008);
+  a024=(a020*a010);
+  a025=arg[0]? arg[0][3] : 0;
+  a026=(a025*a004);
+  a026=(a024+a026);
+  a027=(a009/a005);
+  a028=(a010+a010);
+  a029=(a028*a022);
+  a030=(a005+a005);
+  a029=(a029/a030);
+  a031=(a027*a029);
+  a032=(a026*a031);
+  a023=(a023-a032);
+  a032=arg[1]? arg[1][5] : 0;
+  a033=arg[1]? arg[1][6] : 0;
+  a032=(a032+a033);
+  a006=casadi_sq(a006);
+  a006=(a006*a002);
+  a032=(a032+a006);
+  a006=casadi_sq(a011);
+  a006=(a006*a003);
+  a032=(a032+a006);
+  a006=casadi_sq(a018);
+  a006=(a006*a003);
+  a032=(a032+a006);
+  a006=-2.;
+  a006=(a006*a011);
+  a006=(a006*a018);
+  a006=(a006*a003);
+  a003=cos(a015);
+  a003=(a006*a003);
+  a032=(a032+a003);
+  a003=(a020*a032);
+  a018=(a025*a010);
+  a003=(a003+a018);
+  a018=arg[0]? arg[0][4] : 0;
+  a007=(a007-a021);
+  a007=(a007+a019);
+  a019=(a018*a007);
+  a003=(a003+a019);
+  a019=(a022/a005);
+  a021=(a010/a005);
+  a011=(a021/a005);
+  a002=(a011*a029);
+  a019=(a019-a002);
+  a002=(a003*a019);
+  a033=(a025*a022);
+  a034=(a018*a010);
+  a033=(a033+a034);
+  a034=(a021*a033);
+  a002=(a002+a034);
+  a023=(a023+a002);
+  a002=(a010*a009);
+  a034=(a032*a021);
+  a002=(a002+a034);
+  a034=(a002*a009);
+  a034=(a010-a034);
+  a035=casadi_sq(a009);
+  a035=(a000+a035);
+  a000=(a000/a005);
+  a036=(a009*a000);
+  a037=casadi_sq(a036);
+  a038=casadi_sq(a035);
+  a037=(a037+a038);
+  a038=arg[1]? arg[1][11] : 0;
+  a039=casadi_sq(a038);
+  a037=(a037+a039);
+  a039=(a009*a021);
+  a040=casadi_sq(a039);
+  a037=(a037+a040);
+  a037=sqrt(a037);
+  a040=(a035/a037);
+  a041=(a034*a040);
+  a042=(a002*a000);
+  a043=(a036/a037);
+  a044=(a042*a043);
+  a041=(a041-a044);
+  a038=(a038/a037);
+  a044=(a007*a038);
+  a041=(a041-a044);
+  a044=(a002*a021);
+  a044=(a032-a044);
+  a045=(a039/a037);
+  a046=(a044*a045);
+  a041=(a041+a046);
+  a046=(a041*a040);
+  a046=(a034-a046);
+  a047=(a041*a043);
+  a047=(a042+a047);
+  a048=(a007*a021);
+  a049=(a048*a000);
+  a050=(a048*a021);
+  a050=(a007-a050);
+  a051=(a050*a045);
+  a052=(a049*a043);
+  a053=(a048*a009);
+  a054=(a053*a040);
+  a052=(a052+a054);
+  a054=(a004*a038);
+  a052=(a052+a054);
+  a051=(a051-a052);
+  a052=(a051*a043);
+  a052=(a049+a052);
+  a054=casadi_sq(a052);
+  a055=(a051*a040);
+  a055=(a053+a055);
+  a056=casadi_sq(a055);
+  a054=(a054+a056);
+  a056=(a051*a038);
+  a056=(a004+a056);
+  a057=casadi_sq(a056);
+  a054=(a054+a057);
+  a057=(a051*a045);
+  a057=(a050-a057);
+  a058=casadi_sq(a057);
+  a054=(a054+a058);
+  a054=sqrt(a054);
+  a058=(a052/a054);
+  a059=(a047*a058);
+  a060=(a055/a054);
+  a061=(a046*a060);
+  a059=(a059-a061);
+  a061=(a041*a038);
+  a061=(a007+a061);
+  a062=(a056/a054);
+  a063=(a061*a062);
+  a059=(a059+a063);
+  a063=(a041*a045);
+  a063=(a044-a063);
+  a064=(a057/a054);
+  a065=(a063*a064);
+  a059=(a059+a065);
+  a065=(a059*a060);
+  a065=(a046+a065);
+  a066=(a059*a058);
+  a066=(a066-a047);
+  a067=casadi_sq(a066);
+  a068=casadi_sq(a065);
+  a067=(a067+a068);
+  a068=(a059*a062);
+  a068=(a061-a068);
+  a069=casadi_sq(a068);
+  a067=(a067+a069);
+  a069=(a059*a064);
+  a069=(a063-a069);
+  a070=casadi_sq(a069);
+  a067=(a067+a070);
+  a067=sqrt(a067);
+  a070=(a065/a067);
+  a071=(a070*a026);
+  a072=(a068/a067);
+  a073=(a020*a007);
+  a074=(a018*a004);
+  a073=(a073+a074);
+  a074=(a072*a073);
+  a071=(a071+a074);
+  a074=(a069/a067);
+  a075=(a074*a003);
+  a071=(a071+a075);
+  a071=(a071/a067);
+  a075=(a009*a022);
+  a076=(a010*a031);
+  a075=(a075-a076);
+  a076=(a032*a019);
+  a075=(a075+a076);
+  a076=(a071*a075);
+  a077=(a009*a075);
+  a078=(a002*a031);
+  a077=(a077-a078);
+  a022=(a022-a077);
+  a077=(a040*a022);
+  a078=(a009+a009);
+  a079=(a078*a031);
+  a080=(a079/a037);
+  a081=(a040/a037);
+  a039=(a039+a039);
+  a082=(a009*a019);
+  a083=(a021*a031);
+  a082=(a082-a083);
+  a083=(a039*a082);
+  a036=(a036+a036);
+  a084=(a000*a031);
+  a085=(a000/a005);
+  a086=(a085*a029);
+  a087=(a009*a086);
+  a084=(a084+a087);
+  a087=(a036*a084);
+  a035=(a035+a035);
+  a079=(a035*a079);
+  a087=(a087+a079);
+  a083=(a083-a087);
+  a087=(a037+a037);
+  a083=(a083/a087);
+  a079=(a081*a083);
+  a080=(a080+a079);
+  a079=(a034*a080);
+  a077=(a077-a079);
+  a079=(a000*a075);
+  a088=(a002*a086);
+  a079=(a079-a088);
+  a088=(a043*a079);
+  a084=(a084/a037);
+  a089=(a043/a037);
+  a090=(a089*a083);
+  a084=(a084+a090);
+  a090=(a042*a084);
+  a088=(a088-a090);
+  a077=(a077-a088);
+  a088=(a038*a010);
+  a090=(a038/a037);
+  a091=(a090*a083);
+  a092=(a007*a091);
+  a088=(a088-a092);
+  a077=(a077-a088);
+  a082=(a082/a037);
+  a088=(a045/a037);
+  a092=(a088*a083);
+  a082=(a082-a092);
+  a092=(a044*a082);
+  a075=(a021*a075);
+  a093=(a002*a019);
+  a075=(a075+a093);
+  a093=(a045*a075);
+  a092=(a092-a093);
+  a077=(a077+a092);
+  a092=(a040*a077);
+  a093=(a041*a080);
+  a092=(a092-a093);
+  a022=(a022-a092);
+  a092=(a043*a077);
+  a093=(a041*a084);
+  a092=(a092-a093);
+  a079=(a079+a092);
+  a092=(a058*a079);
+  a093=(a021*a010);
+  a094=(a007*a019);
+  a094=(a093+a094);
+  a095=(a000*a094);
+  a086=(a048*a086);
+  a095=(a095-a086);
+  a086=(a021*a094);
+  a019=(a048*a019);
+  a086=(a086+a019);
+  a086=(a010-a086);
+  a019=(a045*a086);
+  a096=(a050*a082);
+  a019=(a019+a096);
+  a096=(a043*a095);
+  a097=(a049*a084);
+  a096=(a096-a097);
+  a097=(a009*a094);
+  a098=(a048*a031);
+  a097=(a097-a098);
+  a098=(a040*a097);
+  a099=(a053*a080);
+  a098=(a098-a099);
+  a096=(a096+a098);
+  a098=(a004*a091);
+  a096=(a096-a098);
+  a019=(a019-a096);
+  a096=(a043*a019);
+  a084=(a051*a084);
+  a096=(a096-a084);
+  a095=(a095+a096);
+  a096=(a095/a054);
+  a084=(a058/a054);
+  a052=(a052+a052);
+  a095=(a052*a095);
+  a055=(a055+a055);
+  a098=(a040*a019);
+  a099=(a051*a080);
+  a098=(a098-a099);
+  a097=(a097+a098);
+  a098=(a055*a097);
+  a095=(a095+a098);
+  a056=(a056+a056);
+  a098=(a038*a019);
+  a099=(a051*a091);
+  a098=(a098-a099);
+  a099=(a056*a098);
+  a095=(a095+a099);
+  a057=(a057+a057);
+  a099=(a045*a019);
+  a100=(a051*a082);
+  a099=(a099+a100);
+  a086=(a086-a099);
+  a099=(a057*a086);
+  a095=(a095+a099);
+  a099=(a054+a054);
+  a095=(a095/a099);
+  a100=(a084*a095);
+  a096=(a096-a100);
+  a100=(a047*a096);
+  a092=(a092+a100);
+  a100=(a060*a022);
+  a097=(a097/a054);
+  a101=(a060/a054);
+  a102=(a101*a095);
+  a097=(a097-a102);
+  a102=(a046*a097);
+  a100=(a100+a102);
+  a092=(a092-a100);
+  a100=(a038*a077);
+  a102=(a041*a091);
+  a100=(a100-a102);
+  a100=(a010+a100);
+  a102=(a062*a100);
+  a098=(a098/a054);
+  a103=(a062/a054);
+  a104=(a103*a095);
+  a098=(a098-a104);
+  a104=(a061*a098);
+  a102=(a102+a104);
+  a092=(a092+a102);
+  a086=(a086/a054);
+  a102=(a064/a054);
+  a104=(a102*a095);
+  a086=(a086-a104);
+  a104=(a063*a086);
+  a105=(a045*a077);
+  a106=(a041*a082);
+  a105=(a105+a106);
+  a075=(a075+a105);
+  a105=(a064*a075);
+  a104=(a104-a105);
+  a092=(a092+a104);
+  a104=(a060*a092);
+  a105=(a059*a097);
+  a104=(a104+a105);
+  a022=(a022+a104);
+  a104=(a022/a067);
+  a105=(a070/a067);
+  a066=(a066+a066);
+  a106=(a058*a092);
+  a096=(a059*a096);
+  a106=(a106+a096);
+  a106=(a106-a079);
+  a106=(a066*a106);
+  a065=(a065+a065);
+  a022=(a065*a022);
+  a106=(a106+a022);
+  a068=(a068+a068);
+  a022=(a062*a092);
+  a079=(a059*a098);
+  a022=(a022+a079);
+  a100=(a100-a022);
+  a022=(a068*a100);
+  a106=(a106+a022);
+  a069=(a069+a069);
+  a022=(a064*a092);
+  a079=(a059*a086);
+  a022=(a022+a079);
+  a075=(a075+a022);
+  a022=(a069*a075);
+  a106=(a106-a022);
+  a022=(a067+a067);
+  a106=(a106/a022);
+  a079=(a105*a106);
+  a104=(a104-a079);
+  a104=(a026*a104);
+  a079=(a070*a008);
+  a104=(a104+a079);
+  a100=(a100/a067);
+  a079=(a072/a067);
+  a096=(a079*a106);
+  a100=(a100-a096);
+  a100=(a073*a100);
+  a096=(a072*a024);
+  a100=(a100+a096);
+  a104=(a104+a100);
+  a100=(a074*a033);
+  a075=(a075/a067);
+  a096=(a074/a067);
+  a107=(a096*a106);
+  a075=(a075+a107);
+  a075=(a003*a075);
+  a100=(a100-a075);
+  a104=(a104+a100);
+  a104=(a104/a067);
+  a100=(a071/a067);
+  a106=(a100*a106);
+  a104=(a104-a106);
+  a106=(a002*a104);
+  a076=(a076+a106);
+  a023=(a023-a076);
+  a076=(a062*a073);
+  a106=(a060*a026);
+  a076=(a076-a106);
+  a106=(a064*a003);
+  a076=(a076+a106);
+  a106=(a059*a071);
+  a076=(a076-a106);
+  a076=(a076/a054);
+  a094=(a076*a094);
+  a098=(a073*a098);
+  a106=(a062*a024);
+  a098=(a098+a106);
+  a097=(a026*a097);
+  a106=(a060*a008);
+  a097=(a097+a106);
+  a098=(a098-a097);
+  a086=(a003*a086);
+  a097=(a064*a033);
+  a086=(a086+a097);
+  a098=(a098+a086);
+  a092=(a071*a092);
+  a086=(a059*a104);
+  a092=(a092+a086);
+  a098=(a098-a092);
+  a098=(a098/a054);
+  a092=(a076/a054);
+  a095=(a092*a095);
+  a098=(a098-a095);
+  a095=(a048*a098);
+  a094=(a094+a095);
+  a023=(a023-a094);
+  a008=(a040*a008);
+  a080=(a026*a080);
+  a008=(a008-a080);
+  a024=(a038*a024);
+  a091=(a073*a091);
+  a024=(a024-a091);
+  a008=(a008-a024);
+  a082=(a003*a082);
+  a033=(a045*a033);
+  a082=(a082+a033);
+  a008=(a008+a082);
+  a077=(a071*a077);
+  a082=(a041*a104);
+  a077=(a077+a082);
+  a008=(a008-a077);
+  a019=(a076*a019);
+  a077=(a051*a098);
+  a019=(a019+a077);
+  a008=(a008-a019);
+  a008=(a008/a037);
+  a019=(a040*a026);
+  a077=(a038*a073);
+  a019=(a019-a077);
+  a077=(a045*a003);
+  a019=(a019+a077);
+  a077=(a041*a071);
+  a019=(a019-a077);
+  a077=(a051*a076);
+  a019=(a019-a077);
+  a019=(a019/a037);
+  a077=(a019/a037);
+  a083=(a077*a083);
+  a008=(a008-a083);
+  a008=(a009*a008);
+  a031=(a019*a031);
+  a008=(a008-a031);
+  a023=(a023+a008);
+  a023=(a023/a005);
+  a008=(a009*a026);
+  a031=(a021*a003);
+  a008=(a008+a031);
+  a031=(a002*a071);
+  a008=(a008-a031);
+  a031=(a048*a076);
+  a008=(a008-a031);
+  a031=(a009*a019);
+  a008=(a008+a031);
+  a008=(a008/a005);
+  a008=(a008/a005);
+  a029=(a008*a029);
+  a023=(a023-a029);
+  a023=(-a023);
+  if (res[0]!=0) res[0][3]=a023;
+  if (res[0]!=0) res[0][4]=a098;
+  a104=(-a104);
+  if (res[0]!=0) res[0][5]=a104;
+  a104=(a009*a004);
+  a104=(a104+a093);
+  a093=(a070*a004);
+  a098=(a074*a010);
+  a093=(a093+a098);
+  a093=(a093/a067);
+  a098=(a002*a093);
+  a104=(a104-a098);
+  a098=(a064*a010);
+  a023=(a060*a004);
+  a098=(a098-a023);
+  a023=(a059*a093);
+  a098=(a098-a023);
+  a098=(a098/a054);
+  a023=(a048*a098);
+  a104=(a104-a023);
+  a023=(a040*a004);
+  a029=(a045*a010);
+  a023=(a023+a029);
+  a029=(a041*a093);
+  a023=(a023-a029);
+  a029=(a051*a098);
+  a023=(a023-a029);
+  a023=(a023/a037);
+  a023=(a009*a023);
+  a104=(a104+a023);
+  a104=(a104/a005);
+  a104=(-a104);
+  if (res[0]!=0) res[0][6]=a104;
+  if (res[0]!=0) res[0][7]=a098;
+  a093=(-a093);
+  if (res[0]!=0) res[0][8]=a093;
+  a093=(a021*a007);
+  a098=(a072*a004);
+  a104=(a074*a007);
+  a098=(a098+a104);
+  a098=(a098/a067);
+  a104=(a002*a098);
+  a093=(a093-a104);
+  a104=(a062*a004);
+  a023=(a064*a007);
+  a104=(a104+a023);
+  a023=(a059*a098);
+  a104=(a104-a023);
+  a104=(a104/a054);
+  a023=(a048*a104);
+  a093=(a093-a023);
+  a023=(a045*a007);
+  a029=(a038*a004);
+  a023=(a023-a029);
+  a029=(a041*a098);
+  a023=(a023-a029);
+  a029=(a051*a104);
+  a023=(a023-a029);
+  a023=(a023/a037);
+  a023=(a009*a023);
+  a093=(a093+a023);
+  a093=(a093/a005);
+  a093=(-a093);
+  if (res[0]!=0) res[0][9]=a093;
+  if (res[0]!=0) res[0][10]=a104;
+  a098=(-a098);
+  if (res[0]!=0) res[0][11]=a098;
+  a098=(a009*a010);
+  a104=(a021*a032);
+  a098=(a098+a104);
+  a104=(a070*a010);
+  a093=(a072*a007);
+  a104=(a104+a093);
+  a093=(a074*a032);
+  a104=(a104+a093);
+  a104=(a104/a067);
+  a093=(a002*a104);
+  a098=(a098-a093);
+  a093=(a062*a007);
+  a023=(a060*a010);
+  a093=(a093-a023);
+  a023=(a064*a032);
+  a093=(a093+a023);
+  a023=(a059*a104);
+  a093=(a093-a023);
+  a093=(a093/a054);
+  a023=(a048*a093);
+  a098=(a098-a023);
+  a023=(a040*a010);
+  a029=(a038*a007);
+  a023=(a023-a029);
+  a029=(a045*a032);
+  a023=(a023+a029);
+  a029=(a041*a104);
+  a023=(a023-a029);
+  a029=(a051*a093);
+  a023=(a023-a029);
+  a023=(a023/a037);
+  a023=(a009*a023);
+  a098=(a098+a023);
+  a098=(a098/a005);
+  a098=(-a098);
+  if (res[0]!=0) res[0][12]=a098;
+  if (res[0]!=0) res[0][13]=a093;
+  a104=(-a104);
+  if (res[0]!=0) res[0][14]=a104;
+  a014=cos(a014);
+  a013=(a013*a014);
+  a016=(a016*a013);
+  a016=(a012*a016);
+  a014=(a020*a016);
+  a104=(a009*a014);
+  a028=(a028*a016);
+  a028=(a028/a030);
+  a027=(a027*a028);
+  a030=(a026*a027);
+  a104=(a104-a030);
+  a030=(a016/a005);
+  a011=(a011*a028);
+  a030=(a030-a011);
+  a011=(a003*a030);
+  a025=(a025*a016);
+  a015=sin(a015);
+  a015=(a015*a013);
+  a006=(a006*a015);
+  a015=(a020*a006);
+  a025=(a025-a015);
+  a017=(a017*a013);
+  a012=(a012*a017);
+  a018=(a018*a012);
+  a025=(a025-a018);
+  a018=(a021*a025);
+  a011=(a011+a018);
+  a104=(a104+a011);
+  a011=(a009*a016);
+  a010=(a010*a027);
+  a011=(a011-a010);
+  a032=(a032*a030);
+  a010=(a021*a006);
+  a032=(a032-a010);
+  a011=(a011+a032);
+  a032=(a071*a011);
+  a010=(a009*a011);
+  a018=(a002*a027);
+  a010=(a010-a018);
+  a016=(a016-a010);
+  a010=(a040*a016);
+  a078=(a078*a027);
+  a018=(a078/a037);
+  a017=(a009*a030);
+  a013=(a021*a027);
+  a017=(a017-a013);
+  a039=(a039*a017);
+  a013=(a000*a027);
+  a085=(a085*a028);
+  a015=(a009*a085);
+  a013=(a013+a015);
+  a036=(a036*a013);
+  a035=(a035*a078);
+  a036=(a036+a035);
+  a039=(a039-a036);
+  a039=(a039/a087);
+  a081=(a081*a039);
+  a018=(a018+a081);
+  a034=(a034*a018);
+  a010=(a010-a034);
+  a034=(a000*a011);
+  a081=(a002*a085);
+  a034=(a034-a081);
+  a081=(a043*a034);
+  a013=(a013/a037);
+  a089=(a089*a039);
+  a013=(a013+a089);
+  a042=(a042*a013);
+  a081=(a081-a042);
+  a010=(a010-a081);
+  a081=(a038*a012);
+  a090=(a090*a039);
+  a042=(a007*a090);
+  a081=(a081+a042);
+  a010=(a010+a081);
+  a017=(a017/a037);
+  a088=(a088*a039);
+  a017=(a017-a088);
+  a044=(a044*a017);
+  a011=(a021*a011);
+  a088=(a002*a030);
+  a011=(a011+a088);
+  a006=(a006+a011);
+  a011=(a045*a006);
+  a044=(a044-a011);
+  a010=(a010+a044);
+  a044=(a040*a010);
+  a011=(a041*a018);
+  a044=(a044-a011);
+  a016=(a016-a044);
+  a044=(a043*a010);
+  a011=(a041*a013);
+  a044=(a044-a011);
+  a034=(a034+a044);
+  a044=(a058*a034);
+  a007=(a007*a030);
+  a011=(a021*a012);
+  a007=(a007-a011);
+  a000=(a000*a007);
+  a085=(a048*a085);
+  a000=(a000-a085);
+  a050=(a050*a017);
+  a021=(a021*a007);
+  a030=(a048*a030);
+  a021=(a021+a030);
+  a021=(a012+a021);
+  a030=(a045*a021);
+  a050=(a050-a030);
+  a030=(a043*a000);
+  a049=(a049*a013);
+  a030=(a030-a049);
+  a049=(a009*a007);
+  a085=(a048*a027);
+  a049=(a049-a085);
+  a085=(a040*a049);
+  a053=(a053*a018);
+  a085=(a085-a053);
+  a030=(a030+a085);
+  a004=(a004*a090);
+  a030=(a030-a004);
+  a050=(a050-a030);
+  a043=(a043*a050);
+  a013=(a051*a013);
+  a043=(a043-a013);
+  a000=(a000+a043);
+  a043=(a000/a054);
+  a052=(a052*a000);
+  a000=(a040*a050);
+  a013=(a051*a018);
+  a000=(a000-a013);
+  a049=(a049+a000);
+  a055=(a055*a049);
+  a052=(a052+a055);
+  a055=(a038*a050);
+  a000=(a051*a090);
+  a055=(a055-a000);
+  a056=(a056*a055);
+  a052=(a052+a056);
+  a056=(a045*a050);
+  a000=(a051*a017);
+  a056=(a056+a000);
+  a021=(a021+a056);
+  a057=(a057*a021);
+  a052=(a052-a057);
+  a052=(a052/a099);
+  a084=(a084*a052);
+  a043=(a043-a084);
+  a047=(a047*a043);
+  a044=(a044+a047);
+  a047=(a060*a016);
+  a049=(a049/a054);
+  a101=(a101*a052);
+  a049=(a049-a101);
+  a046=(a046*a049);
+  a047=(a047+a046);
+  a044=(a044-a047);
+  a047=(a038*a010);
+  a046=(a041*a090);
+  a047=(a047-a046);
+  a047=(a047-a012);
+  a046=(a062*a047);
+  a055=(a055/a054);
+  a103=(a103*a052);
+  a055=(a055-a103);
+  a061=(a061*a055);
+  a046=(a046+a061);
+  a044=(a044+a046);
+  a046=(a045*a010);
+  a061=(a041*a017);
+  a046=(a046+a061);
+  a006=(a006+a046);
+  a046=(a064*a006);
+  a021=(a021/a054);
+  a102=(a102*a052);
+  a021=(a021+a102);
+  a063=(a063*a021);
+  a046=(a046+a063);
+  a044=(a044-a046);
+  a046=(a060*a044);
+  a063=(a059*a049);
+  a046=(a046+a063);
+  a016=(a016+a046);
+  a046=(a016/a067);
+  a058=(a058*a044);
+  a043=(a059*a043);
+  a058=(a058+a043);
+  a058=(a058-a034);
+  a066=(a066*a058);
+  a065=(a065*a016);
+  a066=(a066+a065);
+  a065=(a062*a044);
+  a016=(a059*a055);
+  a065=(a065+a016);
+  a047=(a047-a065);
+  a068=(a068*a047);
+  a066=(a066+a068);
+  a068=(a064*a044);
+  a065=(a059*a021);
+  a068=(a068-a065);
+  a006=(a006+a068);
+  a069=(a069*a006);
+  a066=(a066-a069);
+  a066=(a066/a022);
+  a105=(a105*a066);
+  a046=(a046-a105);
+  a046=(a026*a046);
+  a070=(a070*a014);
+  a046=(a046+a070);
+  a047=(a047/a067);
+  a079=(a079*a066);
+  a047=(a047-a079);
+  a047=(a073*a047);
+  a020=(a020*a012);
+  a072=(a072*a020);
+  a047=(a047-a072);
+  a046=(a046+a047);
+  a074=(a074*a025);
+  a006=(a006/a067);
+  a096=(a096*a066);
+  a006=(a006+a096);
+  a006=(a003*a006);
+  a074=(a074-a006);
+  a046=(a046+a074);
+  a046=(a046/a067);
+  a100=(a100*a066);
+  a046=(a046-a100);
+  a002=(a002*a046);
+  a032=(a032+a002);
+  a104=(a104-a032);
+  a007=(a076*a007);
+  a055=(a073*a055);
+  a062=(a062*a020);
+  a055=(a055-a062);
+  a049=(a026*a049);
+  a060=(a060*a014);
+  a049=(a049+a060);
+  a055=(a055-a049);
+  a064=(a064*a025);
+  a021=(a003*a021);
+  a064=(a064-a021);
+  a055=(a055+a064);
+  a044=(a071*a044);
+  a059=(a059*a046);
+  a044=(a044+a059);
+  a055=(a055-a044);
+  a055=(a055/a054);
+  a092=(a092*a052);
+  a055=(a055-a092);
+  a048=(a048*a055);
+  a007=(a007+a048);
+  a104=(a104-a007);
+  a040=(a040*a014);
+  a026=(a026*a018);
+  a040=(a040-a026);
+  a073=(a073*a090);
+  a038=(a038*a020);
+  a073=(a073+a038);
+  a040=(a040+a073);
+  a003=(a003*a017);
+  a045=(a045*a025);
+  a003=(a003+a045);
+  a040=(a040+a003);
+  a071=(a071*a010);
+  a041=(a041*a046);
+  a071=(a071+a041);
+  a040=(a040-a071);
+  a076=(a076*a050);
+  a051=(a051*a055);
+  a076=(a076+a051);
+  a040=(a040-a076);
+  a040=(a040/a037);
+  a077=(a077*a039);
+  a040=(a040-a077);
+  a009=(a009*a040);
+  a019=(a019*a027);
+  a009=(a009-a019);
+  a104=(a104+a009);
+  a104=(a104/a005);
+  a008=(a008*a028);
+  a104=(a104-a008);
+  a104=(-a104);
+  if (res[0]!=0) res[0][15]=a104;
+  if (res[0]!=0) res[0][16]=a055;
+  a046=(-a046);
+  if (res[0]!=0) res[0][17]=a046;
+  if (res[0]!=0) res[0][18]=a001;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f270(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_pos_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s21;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_pos_jac:(x[7],p[16])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f271(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24546,7 +51971,7 @@ static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f132(arg, res, iw, w, mem);
+  return casadi_f271(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_alloc_mem(void) {
@@ -24611,7 +52036,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s21;
     default: return 0;
   }
 }
@@ -24632,8 +52057,1242 @@ CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* dsac_reset_motor_phase:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_impact_slip_pos_reverses:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f272(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a11=cos(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=sin(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a09=(a00+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a08=(a08-a11);
+  a07=(a07*a02);
+  a01=(a07*a01);
+  a08=(a08+a01);
+  a01=casadi_sq(a08);
+  a01=(a04-a01);
+  a02=(a03*a01);
+  a00=cos(a00);
+  a05=(a05*a00);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a02=(a02-a00);
+  a01=(a01/a02);
+  a00=arg[0]? arg[0][4] : 0;
+  a06=arg[1]? arg[1][11] : 0;
+  a09=(a00/a06);
+  a11=casadi_sq(a05);
+  a04=(a04-a11);
+  a04=(a04/a02);
+  a11=(a05*a08);
+  a11=(a11/a02);
+  a12=(a11/a06);
+  a12=(a04+a12);
+  a09=(a09/a12);
+  a13=(a01/a06);
+  a13=(a11+a13);
+  a13=(a00*a13);
+  a13=(a13/a12);
+  a14=arg[0]? arg[0][3] : 0;
+  a13=(a13-a14);
+  a15=(a06*a11);
+  a15=(a01-a15);
+  a16=(a13/a15);
+  a09=(a09-a16);
+  a01=(a01*a09);
+  a01=(a01-a14);
+  a12=(a00/a12);
+  a06=(a06*a13);
+  a06=(a06/a15);
+  a12=(a12+a06);
+  a11=(a11*a12);
+  a01=(a01+a11);
+  if (res[0]!=0) res[0][3]=a01;
+  a05=(a08*a05);
+  a05=(a05/a02);
+  a05=(a05*a09);
+  a00=(a00-a05);
+  a04=(a04*a12);
+  a00=(a00-a04);
+  if (res[0]!=0) res[0][4]=a00;
+  a00=arg[0]? arg[0][5] : 0;
+  a07=(a07/a02);
+  a07=(a07*a09);
+  a00=(a00+a07);
+  a03=(a03*a08);
+  a03=(a03/a02);
+  a03=(a03*a12);
+  a00=(a00+a03);
+  a00=(-a00);
+  if (res[0]!=0) res[0][5]=a00;
+  a00=3.1415926535897931e+00;
+  a00=(a00+a10);
+  if (res[0]!=0) res[0][6]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f272(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_pos_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_pos_reverses_flight_bounced:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f273(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=arg[0]? arg[0][0] : 0;
+  a00=(-a00);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a00;
+  a00=arg[0]? arg[0][2] : 0;
+  a01=(-a00);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=arg[1]? arg[1][1] : 0;
+  a03=(a01+a02);
+  a04=arg[1]? arg[1][5] : 0;
+  a05=arg[1]? arg[1][6] : 0;
+  a04=(a04+a05);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=casadi_sq(a05);
+  a06=(a06*a01);
+  a04=(a04+a06);
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a07*a02);
+  a04=(a04+a07);
+  a07=arg[1]? arg[1][2] : 0;
+  a08=casadi_sq(a07);
+  a08=(a08*a02);
+  a04=(a04+a08);
+  a08=-2.;
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a08=(a08*a02);
+  a09=arg[1]? arg[1][10] : 0;
+  a10=arg[0]? arg[0][6] : 0;
+  a11=sin(a10);
+  a09=(a09*a11);
+  a11=cos(a09);
+  a08=(a08*a11);
+  a04=(a04+a08);
+  a04=(a03*a04);
+  a05=(a05*a01);
+  a01=sin(a00);
+  a08=(a05*a01);
+  a06=(a06*a02);
+  a09=(a00+a09);
+  a11=sin(a09);
+  a11=(a06*a11);
+  a08=(a08-a11);
+  a07=(a07*a02);
+  a01=(a07*a01);
+  a08=(a08+a01);
+  a01=casadi_sq(a08);
+  a01=(a04-a01);
+  a02=(a03*a01);
+  a00=cos(a00);
+  a05=(a05*a00);
+  a09=cos(a09);
+  a06=(a06*a09);
+  a05=(a05-a06);
+  a07=(a07*a00);
+  a05=(a05+a07);
+  a07=(a03*a05);
+  a00=(a05*a07);
+  a02=(a02-a00);
+  a01=(a01/a02);
+  a00=arg[0]? arg[0][4] : 0;
+  a06=arg[1]? arg[1][11] : 0;
+  a09=(a00/a06);
+  a11=casadi_sq(a05);
+  a04=(a04-a11);
+  a04=(a04/a02);
+  a11=(a05*a08);
+  a11=(a11/a02);
+  a12=(a11/a06);
+  a12=(a04+a12);
+  a09=(a09/a12);
+  a13=(a01/a06);
+  a13=(a11+a13);
+  a13=(a00*a13);
+  a13=(a13/a12);
+  a14=arg[0]? arg[0][3] : 0;
+  a13=(a13-a14);
+  a15=(a06*a11);
+  a15=(a01-a15);
+  a16=(a13/a15);
+  a09=(a09-a16);
+  a01=(a01*a09);
+  a01=(a01-a14);
+  a12=(a00/a12);
+  a06=(a06*a13);
+  a06=(a06/a15);
+  a12=(a12+a06);
+  a11=(a11*a12);
+  a01=(a01+a11);
+  if (res[0]!=0) res[0][3]=a01;
+  a05=(a08*a05);
+  a05=(a05/a02);
+  a05=(a05*a09);
+  a00=(a00-a05);
+  a04=(a04*a12);
+  a00=(a00-a04);
+  if (res[0]!=0) res[0][4]=a00;
+  a00=arg[0]? arg[0][5] : 0;
+  a07=(a07/a02);
+  a07=(a07*a09);
+  a00=(a00+a07);
+  a03=(a03*a08);
+  a03=(a03/a02);
+  a03=(a03*a12);
+  a00=(a00+a03);
+  a00=(-a00);
+  if (res[0]!=0) res[0][5]=a00;
+  a00=3.1415926535897931e+00;
+  a00=(a00+a10);
+  if (res[0]!=0) res[0][6]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f273(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_flight_bounced_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_flight_bounced_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_flight_bounced_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_flight_bounced_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_flight_bounced_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_flight_bounced_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_flight_bounced_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_reverses_flight_bounced_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_reverses_flight_bounced_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_pos_reverses_flight_bounced_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_reverses_flight_bounced_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_reverses_flight_bounced_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_reverses_flight_bounced_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_reverses_flight_bounced_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_pos_reverses_flight_bounced_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f274(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=arg[1]? arg[1][11] : 0;
+  a04=(a02/a03);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=arg[1]? arg[1][1] : 0;
+  a07=(a05+a06);
+  a08=arg[1]? arg[1][5] : 0;
+  a09=arg[1]? arg[1][6] : 0;
+  a08=(a08+a09);
+  a09=arg[1]? arg[1][3] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a08=(a08+a10);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a08=(a08+a11);
+  a11=arg[1]? arg[1][2] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a06);
+  a08=(a08+a12);
+  a12=-2.;
+  a12=(a12*a10);
+  a12=(a12*a11);
+  a12=(a12*a06);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a15=(a13*a15);
+  a16=cos(a15);
+  a16=(a12*a16);
+  a08=(a08+a16);
+  a08=(a07*a08);
+  a09=(a09*a05);
+  a05=arg[0]? arg[0][2] : 0;
+  a16=cos(a05);
+  a17=(a09*a16);
+  a10=(a10*a06);
+  a18=(a05+a15);
+  a19=cos(a18);
+  a20=(a10*a19);
+  a17=(a17-a20);
+  a11=(a11*a06);
+  a16=(a11*a16);
+  a17=(a17+a16);
+  a16=casadi_sq(a17);
+  a06=(a08-a16);
+  a05=sin(a05);
+  a09=(a09*a05);
+  a18=sin(a18);
+  a20=(a10*a18);
+  a21=(a09-a20);
+  a11=(a11*a05);
+  a21=(a21+a11);
+  a05=casadi_sq(a21);
+  a08=(a08-a05);
+  a05=(a07*a08);
+  a22=(a07*a17);
+  a23=(a17*a22);
+  a05=(a05-a23);
+  a06=(a06/a05);
+  a23=(a17*a21);
+  a23=(a23/a05);
+  a24=(a23/a03);
+  a24=(a06+a24);
+  a04=(a04/a24);
+  a08=(a08/a05);
+  a25=(a08/a03);
+  a25=(a23+a25);
+  a26=(a02*a25);
+  a26=(a26/a24);
+  a27=arg[0]? arg[0][3] : 0;
+  a27=(a26-a27);
+  a28=(a03*a23);
+  a28=(a08-a28);
+  a29=(a27/a28);
+  a30=(a04-a29);
+  a31=(a08/a05);
+  a32=(a21+a21);
+  a33=(a32*a17);
+  a34=(a07*a33);
+  a20=(a20-a09);
+  a20=(a20-a11);
+  a11=(a22*a20);
+  a09=(a07*a20);
+  a35=(a17*a09);
+  a11=(a11+a35);
+  a34=(a34+a11);
+  a11=(a31*a34);
+  a33=(a33/a05);
+  a11=(a11-a33);
+  a33=(a30*a11);
+  a04=(a04/a24);
+  a35=(a06/a05);
+  a36=(a35*a34);
+  a37=(a17+a17);
+  a38=(a37*a20);
+  a38=(a38/a05);
+  a36=(a36-a38);
+  a20=(a21*a20);
+  a38=(a20+a16);
+  a38=(a38/a05);
+  a39=(a23/a05);
+  a40=(a39*a34);
+  a38=(a38+a40);
+  a40=(a38/a03);
+  a40=(a36+a40);
+  a41=(a04*a40);
+  a42=(a11/a03);
+  a42=(a38+a42);
+  a42=(a02*a42);
+  a42=(a42/a24);
+  a26=(a26/a24);
+  a43=(a26*a40);
+  a42=(a42-a43);
+  a43=(a42/a28);
+  a29=(a29/a28);
+  a44=(a03*a38);
+  a11=(a11-a44);
+  a44=(a29*a11);
+  a43=(a43-a44);
+  a41=(a41+a43);
+  a43=(a08*a41);
+  a33=(a33-a43);
+  a43=(a02/a24);
+  a27=(a03*a27);
+  a27=(a27/a28);
+  a44=(a43+a27);
+  a38=(a44*a38);
+  a42=(a03*a42);
+  a42=(a42/a28);
+  a27=(a27/a28);
+  a11=(a27*a11);
+  a42=(a42-a11);
+  a43=(a43/a24);
+  a40=(a43*a40);
+  a42=(a42-a40);
+  a40=(a23*a42);
+  a38=(a38+a40);
+  a33=(a33+a38);
+  if (res[0]!=0) res[0][3]=a33;
+  a16=(a16+a20);
+  a16=(a16/a05);
+  a20=(a21*a17);
+  a20=(a20/a05);
+  a33=(a20/a05);
+  a38=(a33*a34);
+  a16=(a16+a38);
+  a16=(a30*a16);
+  a38=(a20*a41);
+  a16=(a16-a38);
+  a36=(a44*a36);
+  a38=(a06*a42);
+  a36=(a36+a38);
+  a16=(a16+a36);
+  a16=(-a16);
+  if (res[0]!=0) res[0][4]=a16;
+  a09=(a09/a05);
+  a16=(a22/a05);
+  a36=(a16/a05);
+  a38=(a36*a34);
+  a09=(a09+a38);
+  a09=(a30*a09);
+  a41=(a16*a41);
+  a09=(a09-a41);
+  a41=(a07*a21);
+  a41=(a41/a05);
+  a38=(a41/a05);
+  a34=(a38*a34);
+  a34=(a16+a34);
+  a34=(a44*a34);
+  a42=(a41*a42);
+  a34=(a34+a42);
+  a09=(a09+a34);
+  a09=(-a09);
+  if (res[0]!=0) res[0][5]=a09;
+  a09=(a08/a28);
+  a09=(a09+a00);
+  a34=(a03/a28);
+  a42=(a23*a34);
+  a09=(a09-a42);
+  if (res[0]!=0) res[0][6]=a09;
+  a09=(a06*a34);
+  a42=(a20/a28);
+  a09=(a09-a42);
+  if (res[0]!=0) res[0][7]=a09;
+  a09=(a16/a28);
+  a34=(a41*a34);
+  a09=(a09-a34);
+  a09=(-a09);
+  if (res[0]!=0) res[0][8]=a09;
+  a09=(1./a24);
+  a34=(a09/a03);
+  a25=(a25/a24);
+  a42=(a25/a28);
+  a34=(a34-a42);
+  a42=(a08*a34);
+  a25=(a03*a25);
+  a25=(a25/a28);
+  a09=(a09+a25);
+  a25=(a23*a09);
+  a42=(a42+a25);
+  if (res[0]!=0) res[0][9]=a42;
+  a42=(a20*a34);
+  a42=(a01-a42);
+  a25=(a06*a09);
+  a42=(a42-a25);
+  if (res[0]!=0) res[0][10]=a42;
+  a34=(a16*a34);
+  a09=(a41*a09);
+  a34=(a34+a09);
+  a34=(-a34);
+  if (res[0]!=0) res[0][11]=a34;
+  if (res[0]!=0) res[0][12]=a00;
+  a14=cos(a14);
+  a13=(a13*a14);
+  a19=(a19*a13);
+  a19=(a10*a19);
+  a32=(a32*a19);
+  a15=sin(a15);
+  a15=(a15*a13);
+  a12=(a12*a15);
+  a12=(a07*a12);
+  a32=(a32-a12);
+  a15=(a32/a05);
+  a32=(a07*a32);
+  a18=(a18*a13);
+  a10=(a10*a18);
+  a22=(a22*a10);
+  a18=(a07*a10);
+  a13=(a17*a18);
+  a22=(a22+a13);
+  a32=(a32-a22);
+  a31=(a31*a32);
+  a15=(a15-a31);
+  a31=(a30*a15);
+  a21=(a21*a10);
+  a17=(a17*a19);
+  a21=(a21-a17);
+  a21=(a21/a05);
+  a39=(a39*a32);
+  a39=(a21-a39);
+  a17=(a39/a03);
+  a37=(a37*a10);
+  a12=(a12+a37);
+  a12=(a12/a05);
+  a35=(a35*a32);
+  a12=(a12+a35);
+  a17=(a17-a12);
+  a04=(a04*a17);
+  a35=(a15/a03);
+  a35=(a39+a35);
+  a02=(a02*a35);
+  a02=(a02/a24);
+  a26=(a26*a17);
+  a02=(a02-a26);
+  a26=(a02/a28);
+  a24=(a03*a39);
+  a15=(a15-a24);
+  a29=(a29*a15);
+  a26=(a26-a29);
+  a04=(a04+a26);
+  a08=(a08*a04);
+  a31=(a31-a08);
+  a39=(a44*a39);
+  a03=(a03*a02);
+  a03=(a03/a28);
+  a27=(a27*a15);
+  a03=(a03-a27);
+  a43=(a43*a17);
+  a03=(a03-a43);
+  a23=(a23*a03);
+  a39=(a39+a23);
+  a31=(a31+a39);
+  if (res[0]!=0) res[0][13]=a31;
+  a33=(a33*a32);
+  a21=(a21-a33);
+  a21=(a30*a21);
+  a20=(a20*a04);
+  a21=(a21-a20);
+  a06=(a06*a03);
+  a12=(a44*a12);
+  a06=(a06-a12);
+  a21=(a21+a06);
+  a21=(-a21);
+  if (res[0]!=0) res[0][14]=a21;
+  a18=(a18/a05);
+  a36=(a36*a32);
+  a18=(a18-a36);
+  a30=(a30*a18);
+  a16=(a16*a04);
+  a30=(a30-a16);
+  a41=(a41*a03);
+  a07=(a07*a19);
+  a07=(a07/a05);
+  a38=(a38*a32);
+  a07=(a07+a38);
+  a44=(a44*a07);
+  a41=(a41-a44);
+  a30=(a30+a41);
+  a30=(-a30);
+  if (res[0]!=0) res[0][15]=a30;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f274(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_impact_slip_pos_reverses_jac:(x[7],p[16])->(dxplus_dx[7x7,17nz]) */
+static int casadi_f275(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44;
+  a00=-1.;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=1.;
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a00;
+  a02=arg[0]? arg[0][4] : 0;
+  a03=arg[1]? arg[1][11] : 0;
+  a04=(a02/a03);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=arg[1]? arg[1][1] : 0;
+  a07=(a05+a06);
+  a08=arg[1]? arg[1][5] : 0;
+  a09=arg[1]? arg[1][6] : 0;
+  a08=(a08+a09);
+  a09=arg[1]? arg[1][3] : 0;
+  a10=casadi_sq(a09);
+  a10=(a10*a05);
+  a08=(a08+a10);
+  a10=arg[1]? arg[1][4] : 0;
+  a11=casadi_sq(a10);
+  a11=(a11*a06);
+  a08=(a08+a11);
+  a11=arg[1]? arg[1][2] : 0;
+  a12=casadi_sq(a11);
+  a12=(a12*a06);
+  a08=(a08+a12);
+  a12=-2.;
+  a12=(a12*a10);
+  a12=(a12*a11);
+  a12=(a12*a06);
+  a13=arg[1]? arg[1][10] : 0;
+  a14=arg[0]? arg[0][6] : 0;
+  a15=sin(a14);
+  a15=(a13*a15);
+  a16=cos(a15);
+  a16=(a12*a16);
+  a08=(a08+a16);
+  a08=(a07*a08);
+  a09=(a09*a05);
+  a05=arg[0]? arg[0][2] : 0;
+  a16=cos(a05);
+  a17=(a09*a16);
+  a10=(a10*a06);
+  a18=(a05+a15);
+  a19=cos(a18);
+  a20=(a10*a19);
+  a17=(a17-a20);
+  a11=(a11*a06);
+  a16=(a11*a16);
+  a17=(a17+a16);
+  a16=casadi_sq(a17);
+  a06=(a08-a16);
+  a05=sin(a05);
+  a09=(a09*a05);
+  a18=sin(a18);
+  a20=(a10*a18);
+  a21=(a09-a20);
+  a11=(a11*a05);
+  a21=(a21+a11);
+  a05=casadi_sq(a21);
+  a08=(a08-a05);
+  a05=(a07*a08);
+  a22=(a07*a17);
+  a23=(a17*a22);
+  a05=(a05-a23);
+  a06=(a06/a05);
+  a23=(a17*a21);
+  a23=(a23/a05);
+  a24=(a23/a03);
+  a24=(a06+a24);
+  a04=(a04/a24);
+  a08=(a08/a05);
+  a25=(a08/a03);
+  a25=(a23+a25);
+  a26=(a02*a25);
+  a26=(a26/a24);
+  a27=arg[0]? arg[0][3] : 0;
+  a27=(a26-a27);
+  a28=(a03*a23);
+  a28=(a08-a28);
+  a29=(a27/a28);
+  a30=(a04-a29);
+  a31=(a08/a05);
+  a32=(a21+a21);
+  a33=(a32*a17);
+  a34=(a07*a33);
+  a20=(a20-a09);
+  a20=(a20-a11);
+  a11=(a22*a20);
+  a09=(a07*a20);
+  a35=(a17*a09);
+  a11=(a11+a35);
+  a34=(a34+a11);
+  a11=(a31*a34);
+  a33=(a33/a05);
+  a11=(a11-a33);
+  a33=(a30*a11);
+  a04=(a04/a24);
+  a35=(a06/a05);
+  a36=(a35*a34);
+  a37=(a17+a17);
+  a38=(a37*a20);
+  a38=(a38/a05);
+  a36=(a36-a38);
+  a20=(a21*a20);
+  a38=(a20+a16);
+  a38=(a38/a05);
+  a39=(a23/a05);
+  a40=(a39*a34);
+  a38=(a38+a40);
+  a40=(a38/a03);
+  a40=(a36+a40);
+  a41=(a04*a40);
+  a42=(a11/a03);
+  a42=(a38+a42);
+  a42=(a02*a42);
+  a42=(a42/a24);
+  a26=(a26/a24);
+  a43=(a26*a40);
+  a42=(a42-a43);
+  a43=(a42/a28);
+  a29=(a29/a28);
+  a44=(a03*a38);
+  a11=(a11-a44);
+  a44=(a29*a11);
+  a43=(a43-a44);
+  a41=(a41+a43);
+  a43=(a08*a41);
+  a33=(a33-a43);
+  a43=(a02/a24);
+  a27=(a03*a27);
+  a27=(a27/a28);
+  a44=(a43+a27);
+  a38=(a44*a38);
+  a42=(a03*a42);
+  a42=(a42/a28);
+  a27=(a27/a28);
+  a11=(a27*a11);
+  a42=(a42-a11);
+  a43=(a43/a24);
+  a40=(a43*a40);
+  a42=(a42-a40);
+  a40=(a23*a42);
+  a38=(a38+a40);
+  a33=(a33+a38);
+  if (res[0]!=0) res[0][3]=a33;
+  a16=(a16+a20);
+  a16=(a16/a05);
+  a20=(a21*a17);
+  a20=(a20/a05);
+  a33=(a20/a05);
+  a38=(a33*a34);
+  a16=(a16+a38);
+  a16=(a30*a16);
+  a38=(a20*a41);
+  a16=(a16-a38);
+  a36=(a44*a36);
+  a38=(a06*a42);
+  a36=(a36+a38);
+  a16=(a16+a36);
+  a16=(-a16);
+  if (res[0]!=0) res[0][4]=a16;
+  a09=(a09/a05);
+  a16=(a22/a05);
+  a36=(a16/a05);
+  a38=(a36*a34);
+  a09=(a09+a38);
+  a09=(a30*a09);
+  a41=(a16*a41);
+  a09=(a09-a41);
+  a41=(a07*a21);
+  a41=(a41/a05);
+  a38=(a41/a05);
+  a34=(a38*a34);
+  a34=(a16+a34);
+  a34=(a44*a34);
+  a42=(a41*a42);
+  a34=(a34+a42);
+  a09=(a09+a34);
+  a09=(-a09);
+  if (res[0]!=0) res[0][5]=a09;
+  a09=(a08/a28);
+  a09=(a09+a00);
+  a34=(a03/a28);
+  a42=(a23*a34);
+  a09=(a09-a42);
+  if (res[0]!=0) res[0][6]=a09;
+  a09=(a06*a34);
+  a42=(a20/a28);
+  a09=(a09-a42);
+  if (res[0]!=0) res[0][7]=a09;
+  a09=(a16/a28);
+  a34=(a41*a34);
+  a09=(a09-a34);
+  a09=(-a09);
+  if (res[0]!=0) res[0][8]=a09;
+  a09=(1./a24);
+  a34=(a09/a03);
+  a25=(a25/a24);
+  a42=(a25/a28);
+  a34=(a34-a42);
+  a42=(a08*a34);
+  a25=(a03*a25);
+  a25=(a25/a28);
+  a09=(a09+a25);
+  a25=(a23*a09);
+  a42=(a42+a25);
+  if (res[0]!=0) res[0][9]=a42;
+  a42=(a20*a34);
+  a42=(a01-a42);
+  a25=(a06*a09);
+  a42=(a42-a25);
+  if (res[0]!=0) res[0][10]=a42;
+  a34=(a16*a34);
+  a09=(a41*a09);
+  a34=(a34+a09);
+  a34=(-a34);
+  if (res[0]!=0) res[0][11]=a34;
+  if (res[0]!=0) res[0][12]=a00;
+  a14=cos(a14);
+  a13=(a13*a14);
+  a19=(a19*a13);
+  a19=(a10*a19);
+  a32=(a32*a19);
+  a15=sin(a15);
+  a15=(a15*a13);
+  a12=(a12*a15);
+  a12=(a07*a12);
+  a32=(a32-a12);
+  a15=(a32/a05);
+  a32=(a07*a32);
+  a18=(a18*a13);
+  a10=(a10*a18);
+  a22=(a22*a10);
+  a18=(a07*a10);
+  a13=(a17*a18);
+  a22=(a22+a13);
+  a32=(a32-a22);
+  a31=(a31*a32);
+  a15=(a15-a31);
+  a31=(a30*a15);
+  a21=(a21*a10);
+  a17=(a17*a19);
+  a21=(a21-a17);
+  a21=(a21/a05);
+  a39=(a39*a32);
+  a39=(a21-a39);
+  a17=(a39/a03);
+  a37=(a37*a10);
+  a12=(a12+a37);
+  a12=(a12/a05);
+  a35=(a35*a32);
+  a12=(a12+a35);
+  a17=(a17-a12);
+  a04=(a04*a17);
+  a35=(a15/a03);
+  a35=(a39+a35);
+  a02=(a02*a35);
+  a02=(a02/a24);
+  a26=(a26*a17);
+  a02=(a02-a26);
+  a26=(a02/a28);
+  a24=(a03*a39);
+  a15=(a15-a24);
+  a29=(a29*a15);
+  a26=(a26-a29);
+  a04=(a04+a26);
+  a08=(a08*a04);
+  a31=(a31-a08);
+  a39=(a44*a39);
+  a03=(a03*a02);
+  a03=(a03/a28);
+  a27=(a27*a15);
+  a03=(a03-a27);
+  a43=(a43*a17);
+  a03=(a03-a43);
+  a23=(a23*a03);
+  a39=(a39+a23);
+  a31=(a31+a39);
+  if (res[0]!=0) res[0][13]=a31;
+  a33=(a33*a32);
+  a21=(a21-a33);
+  a21=(a30*a21);
+  a20=(a20*a04);
+  a21=(a21-a20);
+  a06=(a06*a03);
+  a12=(a44*a12);
+  a06=(a06-a12);
+  a21=(a21+a06);
+  a21=(-a21);
+  if (res[0]!=0) res[0][14]=a21;
+  a18=(a18/a05);
+  a36=(a36*a32);
+  a18=(a18-a36);
+  a30=(a30*a18);
+  a16=(a16*a04);
+  a30=(a30-a16);
+  a41=(a41*a03);
+  a07=(a07*a19);
+  a07=(a07/a05);
+  a38=(a38*a32);
+  a07=(a07+a38);
+  a44=(a44*a07);
+  a41=(a41-a44);
+  a30=(a30+a41);
+  a30=(-a30);
+  if (res[0]!=0) res[0][15]=a30;
+  if (res[0]!=0) res[0][16]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f275(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void dsac_reset_impact_slip_pos_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int dsac_reset_impact_slip_pos_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real dsac_reset_impact_slip_pos_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* dsac_reset_impact_slip_pos_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_impact_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int dsac_reset_impact_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* dsac_reset_motor_phase:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f276(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24656,7 +53315,7 @@ static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f133(arg, res, iw, w, mem);
+  return casadi_f276(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_alloc_mem(void) {
@@ -24742,8 +53401,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_reset_motor_phase_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f277(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24761,7 +53420,7 @@ static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f134(arg, res, iw, w, mem);
+  return casadi_f277(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_alloc_mem(void) {
@@ -24826,7 +53485,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_jac_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -24847,8 +53506,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_jac_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_neg:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_neg:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f278(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -24871,7 +53530,7 @@ static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f135(arg, res, iw, w, mem);
+  return casadi_f278(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_alloc_mem(void) {
@@ -24957,8 +53616,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_neg_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_neg_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f279(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -24976,7 +53635,7 @@ static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f136(arg, res, iw, w, mem);
+  return casadi_f279(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_alloc_mem(void) {
@@ -25041,7 +53700,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_neg_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -25062,8 +53721,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_neg_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_pos:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_pos:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f280(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25086,7 +53745,7 @@ static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f137(arg, res, iw, w, mem);
+  return casadi_f280(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_alloc_mem(void) {
@@ -25172,8 +53831,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_motor_phase_stance_slip_pos_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_motor_phase_stance_slip_pos_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f281(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -25191,7 +53850,7 @@ static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f138(arg, res, iw, w, mem);
+  return casadi_f281(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_alloc_mem(void) {
@@ -25256,7 +53915,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_pos_ja
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_motor_phase_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -25277,8 +53936,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_motor_phase_stance_slip_pos_jac_work_bytes(c
   return 0;
 }
 
-/* dsac_reset_release:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f282(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25301,7 +53960,7 @@ static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f139(arg, res, iw, w, mem);
+  return casadi_f282(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_alloc_mem(void) {
@@ -25387,8 +54046,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_reset_release_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f283(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -25406,7 +54065,7 @@ static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f140(arg, res, iw, w, mem);
+  return casadi_f283(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_alloc_mem(void) {
@@ -25471,7 +54130,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_jac_sparsity_in(casadi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -25492,8 +54151,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_jac_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_neg:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_neg:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f284(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -25715,7 +54374,7 @@ static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f141(arg, res, iw, w, mem);
+  return casadi_f284(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_alloc_mem(void) {
@@ -25801,8 +54460,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_neg_jac:(x[7],p[14])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_neg_jac:(x[7],p[16])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f285(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -26708,7 +55367,7 @@ static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f142(arg, res, iw, w, mem);
+  return casadi_f285(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_alloc_mem(void) {
@@ -26773,7 +55432,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_neg_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_neg_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s21;
     default: return 0;
   }
 }
@@ -26794,8 +55453,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_neg_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_pos:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_pos:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f286(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -27017,7 +55676,7 @@ static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f143(arg, res, iw, w, mem);
+  return casadi_f286(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_alloc_mem(void) {
@@ -27103,8 +55762,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_reset_release_stance_slip_pos_jac:(x[7],p[14])->(dxplus_dx[7x7,19nz]) */
-static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_release_stance_slip_pos_jac:(x[7],p[16])->(dxplus_dx[7x7,19nz]) */
+static int casadi_f287(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28010,7 +56669,7 @@ static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f144(arg, res, iw, w, mem);
+  return casadi_f287(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_alloc_mem(void) {
@@ -28075,7 +56734,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_pos_jac_sp
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_release_stance_slip_pos_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s21;
     default: return 0;
   }
 }
@@ -28096,8 +56755,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_release_stance_slip_pos_jac_work_bytes(casad
   return 0;
 }
 
-/* dsac_reset_stance_painleve_flight_consistent:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_painleve_flight_consistent:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f288(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28120,7 +56779,7 @@ static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f145(arg, res, iw, w, mem);
+  return casadi_f288(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_alloc_mem(void) {
@@ -28206,8 +56865,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_work_bytes
   return 0;
 }
 
-/* dsac_reset_stance_painleve_flight_consistent_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_painleve_flight_consistent_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f289(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -28225,7 +56884,7 @@ static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f146(arg, res, iw, w, mem);
+  return casadi_f289(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_jac_alloc_mem(void) {
@@ -28290,7 +56949,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_painleve_flight_consist
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_painleve_flight_consistent_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -28311,8 +56970,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_painleve_flight_consistent_jac_work_b
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_begins:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_begins:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f290(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28335,7 +56994,7 @@ static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f147(arg, res, iw, w, mem);
+  return casadi_f290(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_alloc_mem(void) {
@@ -28421,8 +57080,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_begins_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_begins_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f291(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -28440,7 +57099,7 @@ static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f148(arg, res, iw, w, mem);
+  return casadi_f291(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
@@ -28505,7 +57164,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -28526,8 +57185,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_painleve_leaves:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_painleve_leaves:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f292(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28550,7 +57209,7 @@ static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f149(arg, res, iw, w, mem);
+  return casadi_f292(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_alloc_mem(void) {
@@ -28636,8 +57295,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_work_bytes(c
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_painleve_leaves_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_painleve_leaves_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f293(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -28655,7 +57314,7 @@ static int casadi_f150(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f150(arg, res, iw, w, mem);
+  return casadi_f293(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_jac_alloc_mem(void) {
@@ -28720,7 +57379,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_painleve_leave
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_painleve_leaves_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -28741,8 +57400,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_painleve_leaves_jac_work_byt
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_reverses:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_reverses:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f294(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28765,7 +57424,7 @@ static int casadi_f151(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f151(arg, res, iw, w, mem);
+  return casadi_f294(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_alloc_mem(void) {
@@ -28851,8 +57510,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_reverses_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_reverses_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f295(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -28870,7 +57529,7 @@ static int casadi_f152(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f152(arg, res, iw, w, mem);
+  return casadi_f295(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
@@ -28935,7 +57594,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -28956,8 +57615,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_sticks:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_sticks:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f296(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -28980,7 +57639,7 @@ static int casadi_f153(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f153(arg, res, iw, w, mem);
+  return casadi_f296(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_alloc_mem(void) {
@@ -29066,8 +57725,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_neg_sticks_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_neg_sticks_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f297(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -29085,7 +57744,7 @@ static int casadi_f154(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f154(arg, res, iw, w, mem);
+  return casadi_f297(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
@@ -29150,7 +57809,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -29171,8 +57830,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_neg_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_begins:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_begins:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f298(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29195,7 +57854,7 @@ static int casadi_f155(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f155(arg, res, iw, w, mem);
+  return casadi_f298(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_alloc_mem(void) {
@@ -29281,8 +57940,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_begins_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_begins_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f299(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -29300,7 +57959,7 @@ static int casadi_f156(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f156(arg, res, iw, w, mem);
+  return casadi_f299(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
@@ -29365,7 +58024,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_begins_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -29386,8 +58045,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_begins_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_painleve_leaves:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_painleve_leaves:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f300(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29410,7 +58069,7 @@ static int casadi_f157(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f157(arg, res, iw, w, mem);
+  return casadi_f300(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_alloc_mem(void) {
@@ -29496,8 +58155,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_work_bytes(c
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_painleve_leaves_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_painleve_leaves_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f301(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -29515,7 +58174,7 @@ static int casadi_f158(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f158(arg, res, iw, w, mem);
+  return casadi_f301(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_jac_alloc_mem(void) {
@@ -29580,7 +58239,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_painleve_leave
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_painleve_leaves_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -29601,8 +58260,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_painleve_leaves_jac_work_byt
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_reverses:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_reverses:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f302(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29625,7 +58284,7 @@ static int casadi_f159(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f159(arg, res, iw, w, mem);
+  return casadi_f302(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_alloc_mem(void) {
@@ -29711,8 +58370,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_work_bytes(casadi_i
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_reverses_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_reverses_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f303(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -29730,7 +58389,7 @@ static int casadi_f160(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f160(arg, res, iw, w, mem);
+  return casadi_f303(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
@@ -29795,7 +58454,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_reverses_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -29816,8 +58475,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_reverses_jac_work_bytes(casa
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_sticks:(x[7],p[14])->(x_plus[7]) */
-static int casadi_f161(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_sticks:(x[7],p[16])->(x_plus[7]) */
+static int casadi_f304(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -29840,7 +58499,7 @@ static int casadi_f161(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f161(arg, res, iw, w, mem);
+  return casadi_f304(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_alloc_mem(void) {
@@ -29926,8 +58585,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_reset_stance_slip_pos_sticks_jac:(x[7],p[14])->(dxplus_dx[7x7,7nz]) */
-static int casadi_f162(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_reset_stance_slip_pos_sticks_jac:(x[7],p[16])->(dxplus_dx[7x7,7nz]) */
+static int casadi_f305(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -29945,7 +58604,7 @@ static int casadi_f162(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f162(arg, res, iw, w, mem);
+  return casadi_f305(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
@@ -30010,7 +58669,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_sticks_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_reset_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s18;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -30031,8 +58690,8 @@ CASADI_SYMBOL_EXPORT int dsac_reset_stance_slip_pos_sticks_jac_work_bytes(casadi
   return 0;
 }
 
-/* dsac_scales:(p[14])->(length_time_mass[3]) */
-static int casadi_f163(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_scales:(p[16])->(length_time_mass[3]) */
+static int casadi_f306(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30050,7 +58709,7 @@ static int casadi_f163(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f163(arg, res, iw, w, mem);
+  return casadi_f306(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_scales_alloc_mem(void) {
@@ -30134,8 +58793,8 @@ CASADI_SYMBOL_EXPORT int dsac_scales_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* dsac_section_phase_from_state:(x[7],p[14])->(s[2]) */
-static int casadi_f164(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_from_state:(x[7],p[16])->(s[2]) */
+static int casadi_f307(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30148,7 +58807,7 @@ static int casadi_f164(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f164(arg, res, iw, w, mem);
+  return casadi_f307(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_alloc_mem(void) {
@@ -30213,7 +58872,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_from_state_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_from_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -30234,8 +58893,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_from_state_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_section_phase_search_box:(p[14])->(low[2],high[2]) */
-static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_search_box:(p[16])->(low[2],high[2]) */
+static int casadi_f308(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30255,7 +58914,7 @@ static int casadi_f165(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f165(arg, res, iw, w, mem);
+  return casadi_f308(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_alloc_mem(void) {
@@ -30319,8 +58978,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_search_box_sparsity_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_search_box_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
-    case 1: return casadi_s12;
+    case 0: return casadi_s16;
+    case 1: return casadi_s16;
     default: return 0;
   }
 }
@@ -30341,8 +59000,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_search_box_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_section_phase_to_state:(s[2],p[14])->(x[7]) */
-static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_phase_to_state:(s[2],p[16])->(x[7]) */
+static int casadi_f309(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30364,7 +59023,7 @@ static int casadi_f166(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f166(arg, res, iw, w, mem);
+  return casadi_f309(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_alloc_mem(void) {
@@ -30421,7 +59080,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_phase_to_state_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_phase_to_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s16;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -30450,8 +59109,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_phase_to_state_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_section_release_from_state:(x[7],p[14])->(s[3]) */
-static int casadi_f167(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_from_state:(x[7],p[16])->(s[3]) */
+static int casadi_f310(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30466,7 +59125,7 @@ static int casadi_f167(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f167(arg, res, iw, w, mem);
+  return casadi_f310(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_alloc_mem(void) {
@@ -30552,8 +59211,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_from_state_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_section_release_search_box:(p[14])->(low[3],high[3]) */
-static int casadi_f168(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_search_box:(p[16])->(low[3],high[3]) */
+static int casadi_f311(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30577,7 +59236,7 @@ static int casadi_f168(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f168(arg, res, iw, w, mem);
+  return casadi_f311(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_alloc_mem(void) {
@@ -30663,8 +59322,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_search_box_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_section_release_sliding_from_state:(x[7],p[14])->(s[4]) */
-static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_from_state:(x[7],p[16])->(s[4]) */
+static int casadi_f312(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30681,7 +59340,7 @@ static int casadi_f169(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f169(arg, res, iw, w, mem);
+  return casadi_f312(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_alloc_mem(void) {
@@ -30746,7 +59405,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_from_state_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_from_state_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s19;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -30767,8 +59426,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_from_state_work_bytes(casa
   return 0;
 }
 
-/* dsac_section_release_sliding_search_box:(p[14])->(low[4],high[4]) */
-static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_search_box:(p[16])->(low[4],high[4]) */
+static int casadi_f313(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30801,7 +59460,7 @@ static int casadi_f170(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f170(arg, res, iw, w, mem);
+  return casadi_f313(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_alloc_mem(void) {
@@ -30865,8 +59524,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_search_box_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_search_box_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s19;
-    case 1: return casadi_s19;
+    case 0: return casadi_s13;
+    case 1: return casadi_s13;
     default: return 0;
   }
 }
@@ -30887,8 +59546,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_search_box_work_bytes(casa
   return 0;
 }
 
-/* dsac_section_release_sliding_to_state:(s[4],p[14])->(x[7]) */
-static int casadi_f171(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_sliding_to_state:(s[4],p[16])->(x[7]) */
+static int casadi_f314(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -30911,7 +59570,7 @@ static int casadi_f171(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f171(arg, res, iw, w, mem);
+  return casadi_f314(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_alloc_mem(void) {
@@ -30968,7 +59627,7 @@ CASADI_SYMBOL_EXPORT const char* dsac_section_release_sliding_to_state_name_out(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_section_release_sliding_to_state_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s19;
+    case 0: return casadi_s13;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -30997,8 +59656,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_sliding_to_state_work_bytes(casadi
   return 0;
 }
 
-/* dsac_section_release_to_state:(s[3],p[14])->(x[7]) */
-static int casadi_f172(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_section_release_to_state:(s[3],p[16])->(x[7]) */
+static int casadi_f315(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31020,7 +59679,7 @@ static int casadi_f172(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f172(arg, res, iw, w, mem);
+  return casadi_f315(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_alloc_mem(void) {
@@ -31106,8 +59765,8 @@ CASADI_SYMBOL_EXPORT int dsac_section_release_to_state_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* dsac_stance_base:(x[7],p[14])->(base[6]) */
-static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_base:(x[7],p[16])->(base[6]) */
+static int casadi_f316(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31128,7 +59787,7 @@ static int casadi_f173(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f173(arg, res, iw, w, mem);
+  return casadi_f316(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_base_alloc_mem(void) {
@@ -31214,8 +59873,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_base_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_stance_bias:(x[7],p[14])->(h[3]) */
-static int casadi_f174(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_bias:(x[7],p[16])->(h[3]) */
+static int casadi_f317(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31350,7 +60009,7 @@ static int casadi_f174(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f174(arg, res, iw, w, mem);
+  return casadi_f317(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_bias_alloc_mem(void) {
@@ -31436,8 +60095,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_bias_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* dsac_stance_contact_force:(x[7],p[14])->(lambda[2],lambda_nt[2]) */
-static int casadi_f175(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_contact_force:(x[7],p[16])->(lambda[2],lambda_nt[2]) */
+static int casadi_f318(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31603,7 +60262,7 @@ static int casadi_f175(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f175(arg, res, iw, w, mem);
+  return casadi_f318(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_alloc_mem(void) {
@@ -31669,8 +60328,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_contact_force_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
-    case 1: return casadi_s12;
+    case 0: return casadi_s16;
+    case 1: return casadi_s16;
     default: return 0;
   }
 }
@@ -31691,8 +60350,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_contact_force_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_drawing:(x[7],p[14])->(points[10]) */
-static int casadi_f176(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_drawing:(x[7],p[16])->(points[10]) */
+static int casadi_f319(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31740,7 +60399,7 @@ static int casadi_f176(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f176(arg, res, iw, w, mem);
+  return casadi_f319(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_drawing_alloc_mem(void) {
@@ -31805,7 +60464,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_drawing_sparsity_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s20;
+    case 0: return casadi_s23;
     default: return 0;
   }
 }
@@ -31826,8 +60485,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_drawing_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* dsac_stance_energy:(x[7],p[14])->(E) */
-static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_energy:(x[7],p[16])->(E) */
+static int casadi_f320(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -31987,7 +60646,7 @@ static int casadi_f177(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f177(arg, res, iw, w, mem);
+  return casadi_f320(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_energy_alloc_mem(void) {
@@ -32073,8 +60732,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_energy_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_stance_kinematics:(x[7],p[14])->(bodies[12]) */
-static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_kinematics:(x[7],p[16])->(bodies[12]) */
+static int casadi_f321(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -32150,7 +60809,7 @@ static int casadi_f178(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f178(arg, res, iw, w, mem);
+  return casadi_f321(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_alloc_mem(void) {
@@ -32236,8 +60895,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_kinematics_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* dsac_stance_mass_matrix:(x[7],p[14])->(M[3x3]) */
-static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_mass_matrix:(x[7],p[16])->(M[3x3]) */
+static int casadi_f322(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -32305,7 +60964,7 @@ static int casadi_f179(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f179(arg, res, iw, w, mem);
+  return casadi_f322(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_alloc_mem(void) {
@@ -32391,8 +61050,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_mass_matrix_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* dsac_stance_max_duration:(p[14])->(T_max) */
-static int casadi_f180(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_max_duration:(p[16])->(T_max) */
+static int casadi_f323(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -32405,7 +61064,7 @@ static int casadi_f180(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f180(arg, res, iw, w, mem);
+  return casadi_f323(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_alloc_mem(void) {
@@ -32489,8 +61148,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_max_duration_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_motor:(x[7],p[14])->(torque,power) */
-static int casadi_f181(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_motor:(x[7],p[16])->(torque,power) */
+static int casadi_f324(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -32605,7 +61264,7 @@ static int casadi_f181(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f181(arg, res, iw, w, mem);
+  return casadi_f324(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_motor_alloc_mem(void) {
@@ -32693,8 +61352,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_motor_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* dsac_stance_rhs:(x[7],p[14])->(xdot[7]) */
-static int casadi_f182(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_rhs:(x[7],p[16])->(xdot[7]) */
+static int casadi_f325(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -32800,7 +61459,7 @@ static int casadi_f182(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f182(arg, res, iw, w, mem);
+  return casadi_f325(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_alloc_mem(void) {
@@ -32886,8 +61545,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* dsac_stance_rhs_nd:(xhat[7],groups[11])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f183(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_rhs_nd:(xhat[7],groups[13])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f326(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -33104,7 +61763,7 @@ static int casadi_f183(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f183(arg, res, iw, w, mem);
+  return casadi_f326(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_alloc_mem(void) {
@@ -33171,7 +61830,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_in(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s12;
+    case 1: return casadi_s16;
     default: return 0;
   }
 }
@@ -33192,8 +61851,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_rhs_nd_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* dsac_stance_slip_neg_base:(x[7],p[14])->(base[6]) */
-static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_base:(x[7],p[16])->(base[6]) */
+static int casadi_f327(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -33214,7 +61873,7 @@ static int casadi_f184(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f184(arg, res, iw, w, mem);
+  return casadi_f327(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_alloc_mem(void) {
@@ -33300,8 +61959,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_base_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_neg_bias:(x[7],p[14])->(h[3]) */
-static int casadi_f185(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_bias:(x[7],p[16])->(h[3]) */
+static int casadi_f328(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -33436,7 +62095,7 @@ static int casadi_f185(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f185(arg, res, iw, w, mem);
+  return casadi_f328(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_alloc_mem(void) {
@@ -33522,8 +62181,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_bias_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_neg_contact_force:(x[7],p[14])->(lambda[2],lambda_nt[2]) */
-static int casadi_f186(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_contact_force:(x[7],p[16])->(lambda[2],lambda_nt[2]) */
+static int casadi_f329(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -33817,7 +62476,7 @@ static int casadi_f186(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f186(arg, res, iw, w, mem);
+  return casadi_f329(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_alloc_mem(void) {
@@ -33883,8 +62542,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_contact_force_sparsi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
-    case 1: return casadi_s12;
+    case 0: return casadi_s16;
+    case 1: return casadi_s16;
     default: return 0;
   }
 }
@@ -33905,8 +62564,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_contact_force_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_stance_slip_neg_drawing:(x[7],p[14])->(points[10]) */
-static int casadi_f187(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_drawing:(x[7],p[16])->(points[10]) */
+static int casadi_f330(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -33954,7 +62613,7 @@ static int casadi_f187(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f187(arg, res, iw, w, mem);
+  return casadi_f330(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_alloc_mem(void) {
@@ -34019,7 +62678,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_drawing_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s20;
+    case 0: return casadi_s23;
     default: return 0;
   }
 }
@@ -34040,8 +62699,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_drawing_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_stance_slip_neg_energy:(x[7],p[14])->(E) */
-static int casadi_f188(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_energy:(x[7],p[16])->(E) */
+static int casadi_f331(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -34201,7 +62860,7 @@ static int casadi_f188(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f188(arg, res, iw, w, mem);
+  return casadi_f331(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_alloc_mem(void) {
@@ -34287,8 +62946,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_energy_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_neg_kinematics:(x[7],p[14])->(bodies[12]) */
-static int casadi_f189(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_kinematics:(x[7],p[16])->(bodies[12]) */
+static int casadi_f332(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -34364,7 +63023,7 @@ static int casadi_f189(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f189(arg, res, iw, w, mem);
+  return casadi_f332(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_alloc_mem(void) {
@@ -34450,8 +63109,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_kinematics_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_stance_slip_neg_mass_matrix:(x[7],p[14])->(M[3x3]) */
-static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_mass_matrix:(x[7],p[16])->(M[3x3]) */
+static int casadi_f333(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -34519,7 +63178,7 @@ static int casadi_f190(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f190(arg, res, iw, w, mem);
+  return casadi_f333(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_alloc_mem(void) {
@@ -34605,8 +63264,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_mass_matrix_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_slip_neg_max_duration:(p[14])->(T_max) */
-static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_max_duration:(p[16])->(T_max) */
+static int casadi_f334(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -34619,7 +63278,7 @@ static int casadi_f191(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f191(arg, res, iw, w, mem);
+  return casadi_f334(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_alloc_mem(void) {
@@ -34703,8 +63362,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_max_duration_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_stance_slip_neg_motor:(x[7],p[14])->(torque,power) */
-static int casadi_f192(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_motor:(x[7],p[16])->(torque,power) */
+static int casadi_f335(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -35029,7 +63688,7 @@ static int casadi_f192(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f192(arg, res, iw, w, mem);
+  return casadi_f335(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_alloc_mem(void) {
@@ -35117,8 +63776,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_motor_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_stance_slip_neg_rhs:(x[7],p[14])->(xdot[7]) */
-static int casadi_f193(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_rhs:(x[7],p[16])->(xdot[7]) */
+static int casadi_f336(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -35428,7 +64087,7 @@ static int casadi_f193(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f193(arg, res, iw, w, mem);
+  return casadi_f336(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_alloc_mem(void) {
@@ -35514,8 +64173,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_slip_neg_rhs_nd:(xhat[7],groups[11])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f194(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_rhs_nd:(xhat[7],groups[13])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f337(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -35861,7 +64520,7 @@ static int casadi_f194(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f194(arg, res, iw, w, mem);
+  return casadi_f337(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_alloc_mem(void) {
@@ -35928,7 +64587,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_nd_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_neg_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s12;
+    case 1: return casadi_s16;
     default: return 0;
   }
 }
@@ -35949,8 +64608,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_rhs_nd_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_neg_state_scale:(p[14])->(scale[7]) */
-static int casadi_f195(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_neg_state_scale:(p[16])->(scale[7]) */
+static int casadi_f338(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -35970,7 +64629,7 @@ static int casadi_f195(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f195(arg, res, iw, w, mem);
+  return casadi_f338(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_alloc_mem(void) {
@@ -36054,8 +64713,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_neg_state_scale_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_slip_pos_base:(x[7],p[14])->(base[6]) */
-static int casadi_f196(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_base:(x[7],p[16])->(base[6]) */
+static int casadi_f339(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -36076,7 +64735,7 @@ static int casadi_f196(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f196(arg, res, iw, w, mem);
+  return casadi_f339(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_alloc_mem(void) {
@@ -36162,8 +64821,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_base_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_pos_bias:(x[7],p[14])->(h[3]) */
-static int casadi_f197(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_bias:(x[7],p[16])->(h[3]) */
+static int casadi_f340(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -36298,7 +64957,7 @@ static int casadi_f197(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f197(arg, res, iw, w, mem);
+  return casadi_f340(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_alloc_mem(void) {
@@ -36384,8 +65043,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_bias_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* dsac_stance_slip_pos_contact_force:(x[7],p[14])->(lambda[2],lambda_nt[2]) */
-static int casadi_f198(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_contact_force:(x[7],p[16])->(lambda[2],lambda_nt[2]) */
+static int casadi_f341(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -36680,7 +65339,7 @@ static int casadi_f198(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f198(arg, res, iw, w, mem);
+  return casadi_f341(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_alloc_mem(void) {
@@ -36746,8 +65405,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_contact_force_sparsi
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_contact_force_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
-    case 1: return casadi_s12;
+    case 0: return casadi_s16;
+    case 1: return casadi_s16;
     default: return 0;
   }
 }
@@ -36768,8 +65427,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_contact_force_work_bytes(casadi_in
   return 0;
 }
 
-/* dsac_stance_slip_pos_drawing:(x[7],p[14])->(points[10]) */
-static int casadi_f199(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_drawing:(x[7],p[16])->(points[10]) */
+static int casadi_f342(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -36817,7 +65476,7 @@ static int casadi_f199(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f199(arg, res, iw, w, mem);
+  return casadi_f342(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_alloc_mem(void) {
@@ -36882,7 +65541,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_drawing_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s20;
+    case 0: return casadi_s23;
     default: return 0;
   }
 }
@@ -36903,8 +65562,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_drawing_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* dsac_stance_slip_pos_energy:(x[7],p[14])->(E) */
-static int casadi_f200(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_energy:(x[7],p[16])->(E) */
+static int casadi_f343(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -37064,7 +65723,7 @@ static int casadi_f200(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f200(arg, res, iw, w, mem);
+  return casadi_f343(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_alloc_mem(void) {
@@ -37150,8 +65809,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_energy_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_pos_kinematics:(x[7],p[14])->(bodies[12]) */
-static int casadi_f201(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_kinematics:(x[7],p[16])->(bodies[12]) */
+static int casadi_f344(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -37227,7 +65886,7 @@ static int casadi_f201(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f201(arg, res, iw, w, mem);
+  return casadi_f344(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_alloc_mem(void) {
@@ -37313,8 +65972,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_kinematics_work_bytes(casadi_int *
   return 0;
 }
 
-/* dsac_stance_slip_pos_mass_matrix:(x[7],p[14])->(M[3x3]) */
-static int casadi_f202(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_mass_matrix:(x[7],p[16])->(M[3x3]) */
+static int casadi_f345(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -37382,7 +66041,7 @@ static int casadi_f202(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f202(arg, res, iw, w, mem);
+  return casadi_f345(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_alloc_mem(void) {
@@ -37468,8 +66127,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_mass_matrix_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_slip_pos_max_duration:(p[14])->(T_max) */
-static int casadi_f203(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_max_duration:(p[16])->(T_max) */
+static int casadi_f346(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -37482,7 +66141,7 @@ static int casadi_f203(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f203(arg, res, iw, w, mem);
+  return casadi_f346(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_alloc_mem(void) {
@@ -37566,8 +66225,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_max_duration_work_bytes(casadi_int
   return 0;
 }
 
-/* dsac_stance_slip_pos_motor:(x[7],p[14])->(torque,power) */
-static int casadi_f204(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_motor:(x[7],p[16])->(torque,power) */
+static int casadi_f347(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -37892,7 +66551,7 @@ static int casadi_f204(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f204(arg, res, iw, w, mem);
+  return casadi_f347(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_alloc_mem(void) {
@@ -37980,8 +66639,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_motor_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* dsac_stance_slip_pos_rhs:(x[7],p[14])->(xdot[7]) */
-static int casadi_f205(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_rhs:(x[7],p[16])->(xdot[7]) */
+static int casadi_f348(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -38291,7 +66950,7 @@ static int casadi_f205(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f205(arg, res, iw, w, mem);
+  return casadi_f348(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_alloc_mem(void) {
@@ -38377,8 +67036,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* dsac_stance_slip_pos_rhs_nd:(xhat[7],groups[11])->(xhat_dot[7],lambda_hat[2]) */
-static int casadi_f206(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_rhs_nd:(xhat[7],groups[13])->(xhat_dot[7],lambda_hat[2]) */
+static int casadi_f349(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -38725,7 +67384,7 @@ static int casadi_f206(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f206(arg, res, iw, w, mem);
+  return casadi_f349(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_alloc_mem(void) {
@@ -38792,7 +67451,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_nd_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* dsac_stance_slip_pos_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s1;
-    case 1: return casadi_s12;
+    case 1: return casadi_s16;
     default: return 0;
   }
 }
@@ -38813,8 +67472,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_rhs_nd_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* dsac_stance_slip_pos_state_scale:(p[14])->(scale[7]) */
-static int casadi_f207(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_slip_pos_state_scale:(p[16])->(scale[7]) */
+static int casadi_f350(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -38834,7 +67493,7 @@ static int casadi_f207(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f207(arg, res, iw, w, mem);
+  return casadi_f350(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_alloc_mem(void) {
@@ -38918,8 +67577,8 @@ CASADI_SYMBOL_EXPORT int dsac_stance_slip_pos_state_scale_work_bytes(casadi_int 
   return 0;
 }
 
-/* dsac_stance_state_scale:(p[14])->(scale[7]) */
-static int casadi_f208(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* dsac_stance_state_scale:(p[16])->(scale[7]) */
+static int casadi_f351(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -38939,7 +67598,7 @@ static int casadi_f208(const casadi_real** arg, casadi_real** res, casadi_int* i
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f208(arg, res, iw, w, mem);
+  return casadi_f351(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int dsac_stance_state_scale_alloc_mem(void) {

@@ -80,6 +80,237 @@ int dsac_flight_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define dsac_flight_bias_SZ_RES 1
 #define dsac_flight_bias_SZ_IW 0
 #define dsac_flight_bias_SZ_W 0
+int dsac_flight_bounced_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_bounced_base_alloc_mem(void);
+int dsac_flight_bounced_base_init_mem(int mem);
+void dsac_flight_bounced_base_free_mem(int mem);
+int dsac_flight_bounced_base_checkout(void);
+void dsac_flight_bounced_base_release(int mem);
+void dsac_flight_bounced_base_incref(void);
+void dsac_flight_bounced_base_decref(void);
+casadi_int dsac_flight_bounced_base_n_in(void);
+casadi_int dsac_flight_bounced_base_n_out(void);
+casadi_real dsac_flight_bounced_base_default_in(casadi_int i);
+const char* dsac_flight_bounced_base_name_in(casadi_int i);
+const char* dsac_flight_bounced_base_name_out(casadi_int i);
+const casadi_int* dsac_flight_bounced_base_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_bounced_base_sparsity_out(casadi_int i);
+int dsac_flight_bounced_base_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_bounced_base_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_bounced_base_SZ_ARG 2
+#define dsac_flight_bounced_base_SZ_RES 1
+#define dsac_flight_bounced_base_SZ_IW 0
+#define dsac_flight_bounced_base_SZ_W 0
+int dsac_flight_bounced_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_bounced_bias_alloc_mem(void);
+int dsac_flight_bounced_bias_init_mem(int mem);
+void dsac_flight_bounced_bias_free_mem(int mem);
+int dsac_flight_bounced_bias_checkout(void);
+void dsac_flight_bounced_bias_release(int mem);
+void dsac_flight_bounced_bias_incref(void);
+void dsac_flight_bounced_bias_decref(void);
+casadi_int dsac_flight_bounced_bias_n_in(void);
+casadi_int dsac_flight_bounced_bias_n_out(void);
+casadi_real dsac_flight_bounced_bias_default_in(casadi_int i);
+const char* dsac_flight_bounced_bias_name_in(casadi_int i);
+const char* dsac_flight_bounced_bias_name_out(casadi_int i);
+const casadi_int* dsac_flight_bounced_bias_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_bounced_bias_sparsity_out(casadi_int i);
+int dsac_flight_bounced_bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_bounced_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_bounced_bias_SZ_ARG 2
+#define dsac_flight_bounced_bias_SZ_RES 1
+#define dsac_flight_bounced_bias_SZ_IW 0
+#define dsac_flight_bounced_bias_SZ_W 0
+int dsac_flight_bounced_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_bounced_drawing_alloc_mem(void);
+int dsac_flight_bounced_drawing_init_mem(int mem);
+void dsac_flight_bounced_drawing_free_mem(int mem);
+int dsac_flight_bounced_drawing_checkout(void);
+void dsac_flight_bounced_drawing_release(int mem);
+void dsac_flight_bounced_drawing_incref(void);
+void dsac_flight_bounced_drawing_decref(void);
+casadi_int dsac_flight_bounced_drawing_n_in(void);
+casadi_int dsac_flight_bounced_drawing_n_out(void);
+casadi_real dsac_flight_bounced_drawing_default_in(casadi_int i);
+const char* dsac_flight_bounced_drawing_name_in(casadi_int i);
+const char* dsac_flight_bounced_drawing_name_out(casadi_int i);
+const casadi_int* dsac_flight_bounced_drawing_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_bounced_drawing_sparsity_out(casadi_int i);
+int dsac_flight_bounced_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_bounced_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_bounced_drawing_SZ_ARG 2
+#define dsac_flight_bounced_drawing_SZ_RES 1
+#define dsac_flight_bounced_drawing_SZ_IW 0
+#define dsac_flight_bounced_drawing_SZ_W 0
+int dsac_flight_bounced_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_bounced_energy_alloc_mem(void);
+int dsac_flight_bounced_energy_init_mem(int mem);
+void dsac_flight_bounced_energy_free_mem(int mem);
+int dsac_flight_bounced_energy_checkout(void);
+void dsac_flight_bounced_energy_release(int mem);
+void dsac_flight_bounced_energy_incref(void);
+void dsac_flight_bounced_energy_decref(void);
+casadi_int dsac_flight_bounced_energy_n_in(void);
+casadi_int dsac_flight_bounced_energy_n_out(void);
+casadi_real dsac_flight_bounced_energy_default_in(casadi_int i);
+const char* dsac_flight_bounced_energy_name_in(casadi_int i);
+const char* dsac_flight_bounced_energy_name_out(casadi_int i);
+const casadi_int* dsac_flight_bounced_energy_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_bounced_energy_sparsity_out(casadi_int i);
+int dsac_flight_bounced_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_bounced_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_bounced_energy_SZ_ARG 2
+#define dsac_flight_bounced_energy_SZ_RES 1
+#define dsac_flight_bounced_energy_SZ_IW 0
+#define dsac_flight_bounced_energy_SZ_W 0
+int dsac_flight_bounced_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_bounced_kinematics_alloc_mem(void);
+int dsac_flight_bounced_kinematics_init_mem(int mem);
+void dsac_flight_bounced_kinematics_free_mem(int mem);
+int dsac_flight_bounced_kinematics_checkout(void);
+void dsac_flight_bounced_kinematics_release(int mem);
+void dsac_flight_bounced_kinematics_incref(void);
+void dsac_flight_bounced_kinematics_decref(void);
+casadi_int dsac_flight_bounced_kinematics_n_in(void);
+casadi_int dsac_flight_bounced_kinematics_n_out(void);
+casadi_real dsac_flight_bounced_kinematics_default_in(casadi_int i);
+const char* dsac_flight_bounced_kinematics_name_in(casadi_int i);
+const char* dsac_flight_bounced_kinematics_name_out(casadi_int i);
+const casadi_int* dsac_flight_bounced_kinematics_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_bounced_kinematics_sparsity_out(casadi_int i);
+int dsac_flight_bounced_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_bounced_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_bounced_kinematics_SZ_ARG 2
+#define dsac_flight_bounced_kinematics_SZ_RES 1
+#define dsac_flight_bounced_kinematics_SZ_IW 0
+#define dsac_flight_bounced_kinematics_SZ_W 0
+int dsac_flight_bounced_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_bounced_mass_matrix_alloc_mem(void);
+int dsac_flight_bounced_mass_matrix_init_mem(int mem);
+void dsac_flight_bounced_mass_matrix_free_mem(int mem);
+int dsac_flight_bounced_mass_matrix_checkout(void);
+void dsac_flight_bounced_mass_matrix_release(int mem);
+void dsac_flight_bounced_mass_matrix_incref(void);
+void dsac_flight_bounced_mass_matrix_decref(void);
+casadi_int dsac_flight_bounced_mass_matrix_n_in(void);
+casadi_int dsac_flight_bounced_mass_matrix_n_out(void);
+casadi_real dsac_flight_bounced_mass_matrix_default_in(casadi_int i);
+const char* dsac_flight_bounced_mass_matrix_name_in(casadi_int i);
+const char* dsac_flight_bounced_mass_matrix_name_out(casadi_int i);
+const casadi_int* dsac_flight_bounced_mass_matrix_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_bounced_mass_matrix_sparsity_out(casadi_int i);
+int dsac_flight_bounced_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_bounced_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_bounced_mass_matrix_SZ_ARG 2
+#define dsac_flight_bounced_mass_matrix_SZ_RES 1
+#define dsac_flight_bounced_mass_matrix_SZ_IW 0
+#define dsac_flight_bounced_mass_matrix_SZ_W 0
+int dsac_flight_bounced_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_bounced_max_duration_alloc_mem(void);
+int dsac_flight_bounced_max_duration_init_mem(int mem);
+void dsac_flight_bounced_max_duration_free_mem(int mem);
+int dsac_flight_bounced_max_duration_checkout(void);
+void dsac_flight_bounced_max_duration_release(int mem);
+void dsac_flight_bounced_max_duration_incref(void);
+void dsac_flight_bounced_max_duration_decref(void);
+casadi_int dsac_flight_bounced_max_duration_n_in(void);
+casadi_int dsac_flight_bounced_max_duration_n_out(void);
+casadi_real dsac_flight_bounced_max_duration_default_in(casadi_int i);
+const char* dsac_flight_bounced_max_duration_name_in(casadi_int i);
+const char* dsac_flight_bounced_max_duration_name_out(casadi_int i);
+const casadi_int* dsac_flight_bounced_max_duration_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_bounced_max_duration_sparsity_out(casadi_int i);
+int dsac_flight_bounced_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_bounced_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_bounced_max_duration_SZ_ARG 1
+#define dsac_flight_bounced_max_duration_SZ_RES 1
+#define dsac_flight_bounced_max_duration_SZ_IW 0
+#define dsac_flight_bounced_max_duration_SZ_W 0
+int dsac_flight_bounced_motor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_bounced_motor_alloc_mem(void);
+int dsac_flight_bounced_motor_init_mem(int mem);
+void dsac_flight_bounced_motor_free_mem(int mem);
+int dsac_flight_bounced_motor_checkout(void);
+void dsac_flight_bounced_motor_release(int mem);
+void dsac_flight_bounced_motor_incref(void);
+void dsac_flight_bounced_motor_decref(void);
+casadi_int dsac_flight_bounced_motor_n_in(void);
+casadi_int dsac_flight_bounced_motor_n_out(void);
+casadi_real dsac_flight_bounced_motor_default_in(casadi_int i);
+const char* dsac_flight_bounced_motor_name_in(casadi_int i);
+const char* dsac_flight_bounced_motor_name_out(casadi_int i);
+const casadi_int* dsac_flight_bounced_motor_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_bounced_motor_sparsity_out(casadi_int i);
+int dsac_flight_bounced_motor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_bounced_motor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_bounced_motor_SZ_ARG 2
+#define dsac_flight_bounced_motor_SZ_RES 2
+#define dsac_flight_bounced_motor_SZ_IW 0
+#define dsac_flight_bounced_motor_SZ_W 0
+int dsac_flight_bounced_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_bounced_rhs_alloc_mem(void);
+int dsac_flight_bounced_rhs_init_mem(int mem);
+void dsac_flight_bounced_rhs_free_mem(int mem);
+int dsac_flight_bounced_rhs_checkout(void);
+void dsac_flight_bounced_rhs_release(int mem);
+void dsac_flight_bounced_rhs_incref(void);
+void dsac_flight_bounced_rhs_decref(void);
+casadi_int dsac_flight_bounced_rhs_n_in(void);
+casadi_int dsac_flight_bounced_rhs_n_out(void);
+casadi_real dsac_flight_bounced_rhs_default_in(casadi_int i);
+const char* dsac_flight_bounced_rhs_name_in(casadi_int i);
+const char* dsac_flight_bounced_rhs_name_out(casadi_int i);
+const casadi_int* dsac_flight_bounced_rhs_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_bounced_rhs_sparsity_out(casadi_int i);
+int dsac_flight_bounced_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_bounced_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_bounced_rhs_SZ_ARG 2
+#define dsac_flight_bounced_rhs_SZ_RES 1
+#define dsac_flight_bounced_rhs_SZ_IW 0
+#define dsac_flight_bounced_rhs_SZ_W 0
+int dsac_flight_bounced_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_bounced_rhs_nd_alloc_mem(void);
+int dsac_flight_bounced_rhs_nd_init_mem(int mem);
+void dsac_flight_bounced_rhs_nd_free_mem(int mem);
+int dsac_flight_bounced_rhs_nd_checkout(void);
+void dsac_flight_bounced_rhs_nd_release(int mem);
+void dsac_flight_bounced_rhs_nd_incref(void);
+void dsac_flight_bounced_rhs_nd_decref(void);
+casadi_int dsac_flight_bounced_rhs_nd_n_in(void);
+casadi_int dsac_flight_bounced_rhs_nd_n_out(void);
+casadi_real dsac_flight_bounced_rhs_nd_default_in(casadi_int i);
+const char* dsac_flight_bounced_rhs_nd_name_in(casadi_int i);
+const char* dsac_flight_bounced_rhs_nd_name_out(casadi_int i);
+const casadi_int* dsac_flight_bounced_rhs_nd_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_bounced_rhs_nd_sparsity_out(casadi_int i);
+int dsac_flight_bounced_rhs_nd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_bounced_rhs_nd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_bounced_rhs_nd_SZ_ARG 2
+#define dsac_flight_bounced_rhs_nd_SZ_RES 1
+#define dsac_flight_bounced_rhs_nd_SZ_IW 0
+#define dsac_flight_bounced_rhs_nd_SZ_W 0
+int dsac_flight_bounced_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_flight_bounced_state_scale_alloc_mem(void);
+int dsac_flight_bounced_state_scale_init_mem(int mem);
+void dsac_flight_bounced_state_scale_free_mem(int mem);
+int dsac_flight_bounced_state_scale_checkout(void);
+void dsac_flight_bounced_state_scale_release(int mem);
+void dsac_flight_bounced_state_scale_incref(void);
+void dsac_flight_bounced_state_scale_decref(void);
+casadi_int dsac_flight_bounced_state_scale_n_in(void);
+casadi_int dsac_flight_bounced_state_scale_n_out(void);
+casadi_real dsac_flight_bounced_state_scale_default_in(casadi_int i);
+const char* dsac_flight_bounced_state_scale_name_in(casadi_int i);
+const char* dsac_flight_bounced_state_scale_name_out(casadi_int i);
+const casadi_int* dsac_flight_bounced_state_scale_sparsity_in(casadi_int i);
+const casadi_int* dsac_flight_bounced_state_scale_sparsity_out(casadi_int i);
+int dsac_flight_bounced_state_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_flight_bounced_state_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_flight_bounced_state_scale_SZ_ARG 1
+#define dsac_flight_bounced_state_scale_SZ_RES 1
+#define dsac_flight_bounced_state_scale_SZ_IW 0
+#define dsac_flight_bounced_state_scale_SZ_W 0
 int dsac_flight_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_flight_drawing_alloc_mem(void);
 int dsac_flight_drawing_init_mem(int mem);
@@ -311,6 +542,69 @@ int dsac_guard_body_touches_far_wall_in_flight_work_bytes(casadi_int *sz_arg, ca
 #define dsac_guard_body_touches_far_wall_in_flight_SZ_RES 1
 #define dsac_guard_body_touches_far_wall_in_flight_SZ_IW 0
 #define dsac_guard_body_touches_far_wall_in_flight_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_bounced_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_checkout(void);
+void dsac_guard_body_touches_far_wall_in_flight_bounced_release(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_bounced_incref(void);
+void dsac_guard_body_touches_far_wall_in_flight_bounced_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_bounced_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_bounced_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_flight_bounced_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_flight_bounced_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_flight_bounced_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_flight_bounced_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_checkout(void);
+void dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_release(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_incref(void);
+void dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_flight_bounced_enabled_SZ_W 0
+int dsac_guard_body_touches_far_wall_in_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_checkout(void);
+void dsac_guard_body_touches_far_wall_in_flight_bounced_jac_release(int mem);
+void dsac_guard_body_touches_far_wall_in_flight_bounced_jac_incref(void);
+void dsac_guard_body_touches_far_wall_in_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_body_touches_far_wall_in_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_body_touches_far_wall_in_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_far_wall_in_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_far_wall_in_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_far_wall_in_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_body_touches_far_wall_in_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_body_touches_far_wall_in_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_body_touches_far_wall_in_flight_bounced_jac_SZ_W 0
 int dsac_guard_body_touches_far_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_body_touches_far_wall_in_flight_enabled_alloc_mem(void);
 int dsac_guard_body_touches_far_wall_in_flight_enabled_init_mem(int mem);
@@ -563,6 +857,69 @@ int dsac_guard_body_touches_takeoff_wall_in_flight_work_bytes(casadi_int *sz_arg
 #define dsac_guard_body_touches_takeoff_wall_in_flight_SZ_RES 1
 #define dsac_guard_body_touches_takeoff_wall_in_flight_SZ_IW 0
 #define dsac_guard_body_touches_takeoff_wall_in_flight_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_flight_bounced_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_flight_bounced_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_flight_bounced_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_flight_bounced_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_flight_bounced_enabled_SZ_W 0
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_checkout(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_release(int mem);
+void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_incref(void);
+void dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_body_touches_takeoff_wall_in_flight_bounced_jac_SZ_W 0
 int dsac_guard_body_touches_takeoff_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_alloc_mem(void);
 int dsac_guard_body_touches_takeoff_wall_in_flight_enabled_init_mem(int mem);
@@ -815,6 +1172,48 @@ int dsac_guard_fall_back_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define dsac_guard_fall_back_SZ_RES 1
 #define dsac_guard_fall_back_SZ_IW 0
 #define dsac_guard_fall_back_SZ_W 0
+int dsac_guard_fall_back_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_fall_back_flight_bounced_alloc_mem(void);
+int dsac_guard_fall_back_flight_bounced_init_mem(int mem);
+void dsac_guard_fall_back_flight_bounced_free_mem(int mem);
+int dsac_guard_fall_back_flight_bounced_checkout(void);
+void dsac_guard_fall_back_flight_bounced_release(int mem);
+void dsac_guard_fall_back_flight_bounced_incref(void);
+void dsac_guard_fall_back_flight_bounced_decref(void);
+casadi_int dsac_guard_fall_back_flight_bounced_n_in(void);
+casadi_int dsac_guard_fall_back_flight_bounced_n_out(void);
+casadi_real dsac_guard_fall_back_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_fall_back_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_fall_back_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_fall_back_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_fall_back_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_fall_back_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_fall_back_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_fall_back_flight_bounced_SZ_ARG 2
+#define dsac_guard_fall_back_flight_bounced_SZ_RES 1
+#define dsac_guard_fall_back_flight_bounced_SZ_IW 0
+#define dsac_guard_fall_back_flight_bounced_SZ_W 0
+int dsac_guard_fall_back_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_fall_back_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_fall_back_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_fall_back_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_fall_back_flight_bounced_jac_checkout(void);
+void dsac_guard_fall_back_flight_bounced_jac_release(int mem);
+void dsac_guard_fall_back_flight_bounced_jac_incref(void);
+void dsac_guard_fall_back_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_fall_back_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_fall_back_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_fall_back_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_fall_back_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_fall_back_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_fall_back_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_fall_back_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_fall_back_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_fall_back_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_fall_back_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_fall_back_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_fall_back_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_fall_back_flight_bounced_jac_SZ_W 0
 int dsac_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_fall_back_jac_alloc_mem(void);
 int dsac_guard_fall_back_jac_init_mem(int mem);
@@ -857,6 +1256,69 @@ int dsac_guard_hinge_touches_far_wall_in_flight_work_bytes(casadi_int *sz_arg, c
 #define dsac_guard_hinge_touches_far_wall_in_flight_SZ_RES 1
 #define dsac_guard_hinge_touches_far_wall_in_flight_SZ_IW 0
 #define dsac_guard_hinge_touches_far_wall_in_flight_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_bounced_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_bounced_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_bounced_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_bounced_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_bounced_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_bounced_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_flight_bounced_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_flight_bounced_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_flight_bounced_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_flight_bounced_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_flight_bounced_enabled_SZ_W 0
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_checkout(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_release(int mem);
+void dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_incref(void);
+void dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_hinge_touches_far_wall_in_flight_bounced_jac_SZ_W 0
 int dsac_guard_hinge_touches_far_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_hinge_touches_far_wall_in_flight_enabled_alloc_mem(void);
 int dsac_guard_hinge_touches_far_wall_in_flight_enabled_init_mem(int mem);
@@ -1109,6 +1571,69 @@ int dsac_guard_hinge_touches_takeoff_wall_in_flight_work_bytes(casadi_int *sz_ar
 #define dsac_guard_hinge_touches_takeoff_wall_in_flight_SZ_RES 1
 #define dsac_guard_hinge_touches_takeoff_wall_in_flight_SZ_IW 0
 #define dsac_guard_hinge_touches_takeoff_wall_in_flight_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_enabled_SZ_W 0
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_checkout(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_release(int mem);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_incref(void);
+void dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac_SZ_W 0
 int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_alloc_mem(void);
 int dsac_guard_hinge_touches_takeoff_wall_in_flight_enabled_init_mem(int mem);
@@ -1361,6 +1886,1014 @@ int dsac_guard_impact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define dsac_guard_impact_SZ_RES 1
 #define dsac_guard_impact_SZ_IW 0
 #define dsac_guard_impact_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_neg_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_neg_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_incref(void);
+void dsac_guard_impact_bounces_reverse_c_neg_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_neg_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_neg_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_neg_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_neg_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_neg_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_neg_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_enabled_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_neg_enabled_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_enabled_incref(void);
+void dsac_guard_impact_bounces_reverse_c_neg_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_neg_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_neg_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_neg_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_neg_enabled_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_incref(void);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_incref(void);
+void dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_neg_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_neg_jac_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_neg_jac_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_neg_jac_incref(void);
+void dsac_guard_impact_bounces_reverse_c_neg_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_neg_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_neg_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_neg_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_neg_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_neg_jac_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_pos_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_pos_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_incref(void);
+void dsac_guard_impact_bounces_reverse_c_pos_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_pos_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_pos_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_pos_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_pos_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_pos_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_pos_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_enabled_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_pos_enabled_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_enabled_incref(void);
+void dsac_guard_impact_bounces_reverse_c_pos_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_pos_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_pos_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_pos_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_pos_enabled_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_incref(void);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_incref(void);
+void dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_c_pos_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_c_pos_jac_checkout(void);
+void dsac_guard_impact_bounces_reverse_c_pos_jac_release(int mem);
+void dsac_guard_impact_bounces_reverse_c_pos_jac_incref(void);
+void dsac_guard_impact_bounces_reverse_c_pos_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_c_pos_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_c_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_c_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_c_pos_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_c_pos_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_c_pos_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_c_pos_jac_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_neg_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_neg_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_incref(void);
+void dsac_guard_impact_bounces_reverse_r_neg_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_neg_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_neg_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_neg_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_neg_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_neg_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_neg_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_enabled_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_neg_enabled_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_enabled_incref(void);
+void dsac_guard_impact_bounces_reverse_r_neg_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_neg_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_neg_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_neg_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_neg_enabled_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_incref(void);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_incref(void);
+void dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_neg_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_neg_jac_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_neg_jac_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_neg_jac_incref(void);
+void dsac_guard_impact_bounces_reverse_r_neg_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_neg_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_neg_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_neg_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_neg_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_neg_jac_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_pos_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_pos_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_incref(void);
+void dsac_guard_impact_bounces_reverse_r_pos_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_pos_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_pos_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_pos_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_pos_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_pos_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_pos_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_enabled_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_pos_enabled_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_enabled_incref(void);
+void dsac_guard_impact_bounces_reverse_r_pos_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_pos_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_pos_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_pos_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_pos_enabled_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_incref(void);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_incref(void);
+void dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_reverse_r_pos_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_reverse_r_pos_jac_checkout(void);
+void dsac_guard_impact_bounces_reverse_r_pos_jac_release(int mem);
+void dsac_guard_impact_bounces_reverse_r_pos_jac_incref(void);
+void dsac_guard_impact_bounces_reverse_r_pos_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_reverse_r_pos_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_reverse_r_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_reverse_r_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_reverse_r_pos_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_reverse_r_pos_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_reverse_r_pos_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_reverse_r_pos_jac_SZ_W 0
+int dsac_guard_impact_bounces_slide_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_neg_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_neg_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_neg_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_neg_checkout(void);
+void dsac_guard_impact_bounces_slide_neg_release(int mem);
+void dsac_guard_impact_bounces_slide_neg_incref(void);
+void dsac_guard_impact_bounces_slide_neg_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_neg_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_neg_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_neg_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_neg_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_neg_SZ_W 0
+int dsac_guard_impact_bounces_slide_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_neg_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_neg_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_neg_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_neg_enabled_checkout(void);
+void dsac_guard_impact_bounces_slide_neg_enabled_release(int mem);
+void dsac_guard_impact_bounces_slide_neg_enabled_incref(void);
+void dsac_guard_impact_bounces_slide_neg_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_neg_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_neg_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_neg_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_neg_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_neg_enabled_SZ_W 0
+int dsac_guard_impact_bounces_slide_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_neg_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_checkout(void);
+void dsac_guard_impact_bounces_slide_neg_flight_bounced_release(int mem);
+void dsac_guard_impact_bounces_slide_neg_flight_bounced_incref(void);
+void dsac_guard_impact_bounces_slide_neg_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_neg_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_neg_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_neg_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_neg_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_neg_flight_bounced_SZ_W 0
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_neg_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_incref(void);
+void dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_neg_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_neg_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_neg_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_neg_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_neg_jac_checkout(void);
+void dsac_guard_impact_bounces_slide_neg_jac_release(int mem);
+void dsac_guard_impact_bounces_slide_neg_jac_incref(void);
+void dsac_guard_impact_bounces_slide_neg_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_neg_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_neg_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_neg_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_neg_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_neg_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_neg_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_neg_jac_SZ_W 0
+int dsac_guard_impact_bounces_slide_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_pos_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_pos_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_pos_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_pos_checkout(void);
+void dsac_guard_impact_bounces_slide_pos_release(int mem);
+void dsac_guard_impact_bounces_slide_pos_incref(void);
+void dsac_guard_impact_bounces_slide_pos_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_pos_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_pos_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_pos_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_pos_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_pos_SZ_W 0
+int dsac_guard_impact_bounces_slide_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_pos_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_pos_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_pos_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_pos_enabled_checkout(void);
+void dsac_guard_impact_bounces_slide_pos_enabled_release(int mem);
+void dsac_guard_impact_bounces_slide_pos_enabled_incref(void);
+void dsac_guard_impact_bounces_slide_pos_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_pos_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_pos_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_pos_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_pos_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_pos_enabled_SZ_W 0
+int dsac_guard_impact_bounces_slide_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_pos_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_checkout(void);
+void dsac_guard_impact_bounces_slide_pos_flight_bounced_release(int mem);
+void dsac_guard_impact_bounces_slide_pos_flight_bounced_incref(void);
+void dsac_guard_impact_bounces_slide_pos_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_pos_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_pos_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_pos_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_pos_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_pos_flight_bounced_SZ_W 0
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_pos_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_incref(void);
+void dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_pos_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_slide_pos_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_slide_pos_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_slide_pos_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_slide_pos_jac_checkout(void);
+void dsac_guard_impact_bounces_slide_pos_jac_release(int mem);
+void dsac_guard_impact_bounces_slide_pos_jac_incref(void);
+void dsac_guard_impact_bounces_slide_pos_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_slide_pos_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_slide_pos_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_slide_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_slide_pos_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_slide_pos_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_slide_pos_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_slide_pos_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_slide_pos_jac_SZ_W 0
+int dsac_guard_impact_bounces_stick_c(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_c_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_c_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_c_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_c_checkout(void);
+void dsac_guard_impact_bounces_stick_c_release(int mem);
+void dsac_guard_impact_bounces_stick_c_incref(void);
+void dsac_guard_impact_bounces_stick_c_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_c_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_c_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_c_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_c_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_c_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_c_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_c_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_c_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_c_SZ_W 0
+int dsac_guard_impact_bounces_stick_c_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_c_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_c_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_c_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_c_enabled_checkout(void);
+void dsac_guard_impact_bounces_stick_c_enabled_release(int mem);
+void dsac_guard_impact_bounces_stick_c_enabled_incref(void);
+void dsac_guard_impact_bounces_stick_c_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_c_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_c_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_c_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_c_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_c_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_c_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_c_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_c_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_c_enabled_SZ_W 0
+int dsac_guard_impact_bounces_stick_c_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_c_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_checkout(void);
+void dsac_guard_impact_bounces_stick_c_flight_bounced_release(int mem);
+void dsac_guard_impact_bounces_stick_c_flight_bounced_incref(void);
+void dsac_guard_impact_bounces_stick_c_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_c_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_c_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_c_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_c_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_c_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_c_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_c_flight_bounced_SZ_W 0
+int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_c_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_stick_c_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_c_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_bounces_stick_c_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_bounces_stick_c_flight_bounced_jac_incref(void);
+void dsac_guard_impact_bounces_stick_c_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_c_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_c_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_c_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_c_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_c_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_c_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_c_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_c_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_c_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_c_jac_checkout(void);
+void dsac_guard_impact_bounces_stick_c_jac_release(int mem);
+void dsac_guard_impact_bounces_stick_c_jac_incref(void);
+void dsac_guard_impact_bounces_stick_c_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_c_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_c_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_c_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_c_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_c_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_c_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_c_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_c_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_c_jac_SZ_W 0
+int dsac_guard_impact_bounces_stick_r(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_r_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_r_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_r_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_r_checkout(void);
+void dsac_guard_impact_bounces_stick_r_release(int mem);
+void dsac_guard_impact_bounces_stick_r_incref(void);
+void dsac_guard_impact_bounces_stick_r_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_r_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_r_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_r_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_r_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_r_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_r_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_r_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_r_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_r_SZ_W 0
+int dsac_guard_impact_bounces_stick_r_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_r_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_r_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_r_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_r_enabled_checkout(void);
+void dsac_guard_impact_bounces_stick_r_enabled_release(int mem);
+void dsac_guard_impact_bounces_stick_r_enabled_incref(void);
+void dsac_guard_impact_bounces_stick_r_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_r_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_r_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_r_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_r_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_r_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_r_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_r_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_r_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_r_enabled_SZ_W 0
+int dsac_guard_impact_bounces_stick_r_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_r_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_checkout(void);
+void dsac_guard_impact_bounces_stick_r_flight_bounced_release(int mem);
+void dsac_guard_impact_bounces_stick_r_flight_bounced_incref(void);
+void dsac_guard_impact_bounces_stick_r_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_r_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_r_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_r_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_r_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_r_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_r_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_r_flight_bounced_SZ_W 0
+int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_r_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_bounces_stick_r_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_r_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_bounces_stick_r_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_bounces_stick_r_flight_bounced_jac_incref(void);
+void dsac_guard_impact_bounces_stick_r_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_r_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_r_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_r_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_r_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_r_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_r_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_bounces_stick_r_jac_alloc_mem(void);
+int dsac_guard_impact_bounces_stick_r_jac_init_mem(int mem);
+void dsac_guard_impact_bounces_stick_r_jac_free_mem(int mem);
+int dsac_guard_impact_bounces_stick_r_jac_checkout(void);
+void dsac_guard_impact_bounces_stick_r_jac_release(int mem);
+void dsac_guard_impact_bounces_stick_r_jac_incref(void);
+void dsac_guard_impact_bounces_stick_r_jac_decref(void);
+casadi_int dsac_guard_impact_bounces_stick_r_jac_n_in(void);
+casadi_int dsac_guard_impact_bounces_stick_r_jac_n_out(void);
+casadi_real dsac_guard_impact_bounces_stick_r_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_bounces_stick_r_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_bounces_stick_r_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_bounces_stick_r_jac_SZ_ARG 2
+#define dsac_guard_impact_bounces_stick_r_jac_SZ_RES 1
+#define dsac_guard_impact_bounces_stick_r_jac_SZ_IW 0
+#define dsac_guard_impact_bounces_stick_r_jac_SZ_W 0
 int dsac_guard_impact_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_enabled_alloc_mem(void);
 int dsac_guard_impact_enabled_init_mem(int mem);
@@ -1382,6 +2915,69 @@ int dsac_guard_impact_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res,
 #define dsac_guard_impact_enabled_SZ_RES 1
 #define dsac_guard_impact_enabled_SZ_IW 0
 #define dsac_guard_impact_enabled_SZ_W 0
+int dsac_guard_impact_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_flight_bounced_checkout(void);
+void dsac_guard_impact_flight_bounced_release(int mem);
+void dsac_guard_impact_flight_bounced_incref(void);
+void dsac_guard_impact_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_flight_bounced_SZ_W 0
+int dsac_guard_impact_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_flight_bounced_jac_incref(void);
+void dsac_guard_impact_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_flight_bounced_jac_SZ_W 0
 int dsac_guard_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_jac_alloc_mem(void);
 int dsac_guard_impact_jac_init_mem(int mem);
@@ -1445,6 +3041,69 @@ int dsac_guard_impact_pulls_enabled_work_bytes(casadi_int *sz_arg, casadi_int* s
 #define dsac_guard_impact_pulls_enabled_SZ_RES 1
 #define dsac_guard_impact_pulls_enabled_SZ_IW 0
 #define dsac_guard_impact_pulls_enabled_SZ_W 0
+int dsac_guard_impact_pulls_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_pulls_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_pulls_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_pulls_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_pulls_flight_bounced_checkout(void);
+void dsac_guard_impact_pulls_flight_bounced_release(int mem);
+void dsac_guard_impact_pulls_flight_bounced_incref(void);
+void dsac_guard_impact_pulls_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_pulls_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_pulls_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_pulls_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_pulls_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_pulls_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_pulls_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_pulls_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_pulls_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_pulls_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_pulls_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_pulls_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_pulls_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_pulls_flight_bounced_SZ_W 0
+int dsac_guard_impact_pulls_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_pulls_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_pulls_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_pulls_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_pulls_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_pulls_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_pulls_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_pulls_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_pulls_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_pulls_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_pulls_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_pulls_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_pulls_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_pulls_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_pulls_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_pulls_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_pulls_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_pulls_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_pulls_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_pulls_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_pulls_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_pulls_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_pulls_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_pulls_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_pulls_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_pulls_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_pulls_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_pulls_flight_bounced_jac_incref(void);
+void dsac_guard_impact_pulls_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_pulls_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_pulls_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_pulls_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_pulls_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_pulls_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_pulls_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_pulls_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_pulls_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_pulls_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_pulls_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_pulls_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_pulls_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_pulls_flight_bounced_jac_SZ_W 0
 int dsac_guard_impact_pulls_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_pulls_jac_alloc_mem(void);
 int dsac_guard_impact_pulls_jac_init_mem(int mem);
@@ -1508,6 +3167,69 @@ int dsac_guard_impact_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int
 #define dsac_guard_impact_slip_neg_enabled_SZ_RES 1
 #define dsac_guard_impact_slip_neg_enabled_SZ_IW 0
 #define dsac_guard_impact_slip_neg_enabled_SZ_W 0
+int dsac_guard_impact_slip_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_slip_neg_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_slip_neg_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_slip_neg_flight_bounced_checkout(void);
+void dsac_guard_impact_slip_neg_flight_bounced_release(int mem);
+void dsac_guard_impact_slip_neg_flight_bounced_incref(void);
+void dsac_guard_impact_slip_neg_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_slip_neg_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_slip_neg_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_slip_neg_flight_bounced_SZ_W 0
+int dsac_guard_impact_slip_neg_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_slip_neg_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_slip_neg_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_slip_neg_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_slip_neg_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_slip_neg_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_slip_neg_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_slip_neg_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_slip_neg_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_slip_neg_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_slip_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_slip_neg_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_slip_neg_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_slip_neg_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_slip_neg_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_slip_neg_flight_bounced_jac_incref(void);
+void dsac_guard_impact_slip_neg_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_slip_neg_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_slip_neg_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_slip_neg_flight_bounced_jac_SZ_W 0
 int dsac_guard_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_slip_neg_jac_alloc_mem(void);
 int dsac_guard_impact_slip_neg_jac_init_mem(int mem);
@@ -1529,6 +3251,132 @@ int dsac_guard_impact_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define dsac_guard_impact_slip_neg_jac_SZ_RES 1
 #define dsac_guard_impact_slip_neg_jac_SZ_IW 0
 #define dsac_guard_impact_slip_neg_jac_SZ_W 0
+int dsac_guard_impact_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_reverses_alloc_mem(void);
+int dsac_guard_impact_slip_neg_reverses_init_mem(int mem);
+void dsac_guard_impact_slip_neg_reverses_free_mem(int mem);
+int dsac_guard_impact_slip_neg_reverses_checkout(void);
+void dsac_guard_impact_slip_neg_reverses_release(int mem);
+void dsac_guard_impact_slip_neg_reverses_incref(void);
+void dsac_guard_impact_slip_neg_reverses_decref(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_reverses_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_reverses_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_reverses_SZ_RES 1
+#define dsac_guard_impact_slip_neg_reverses_SZ_IW 0
+#define dsac_guard_impact_slip_neg_reverses_SZ_W 0
+int dsac_guard_impact_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_reverses_enabled_alloc_mem(void);
+int dsac_guard_impact_slip_neg_reverses_enabled_init_mem(int mem);
+void dsac_guard_impact_slip_neg_reverses_enabled_free_mem(int mem);
+int dsac_guard_impact_slip_neg_reverses_enabled_checkout(void);
+void dsac_guard_impact_slip_neg_reverses_enabled_release(int mem);
+void dsac_guard_impact_slip_neg_reverses_enabled_incref(void);
+void dsac_guard_impact_slip_neg_reverses_enabled_decref(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_enabled_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_enabled_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_reverses_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_reverses_enabled_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_reverses_enabled_SZ_RES 1
+#define dsac_guard_impact_slip_neg_reverses_enabled_SZ_IW 0
+#define dsac_guard_impact_slip_neg_reverses_enabled_SZ_W 0
+int dsac_guard_impact_slip_neg_reverses_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_slip_neg_reverses_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_checkout(void);
+void dsac_guard_impact_slip_neg_reverses_flight_bounced_release(int mem);
+void dsac_guard_impact_slip_neg_reverses_flight_bounced_incref(void);
+void dsac_guard_impact_slip_neg_reverses_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_reverses_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_reverses_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_reverses_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_slip_neg_reverses_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_slip_neg_reverses_flight_bounced_SZ_W 0
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_slip_neg_reverses_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_incref(void);
+void dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_slip_neg_reverses_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_neg_reverses_jac_alloc_mem(void);
+int dsac_guard_impact_slip_neg_reverses_jac_init_mem(int mem);
+void dsac_guard_impact_slip_neg_reverses_jac_free_mem(int mem);
+int dsac_guard_impact_slip_neg_reverses_jac_checkout(void);
+void dsac_guard_impact_slip_neg_reverses_jac_release(int mem);
+void dsac_guard_impact_slip_neg_reverses_jac_incref(void);
+void dsac_guard_impact_slip_neg_reverses_jac_decref(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_jac_n_in(void);
+casadi_int dsac_guard_impact_slip_neg_reverses_jac_n_out(void);
+casadi_real dsac_guard_impact_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_neg_reverses_jac_SZ_ARG 2
+#define dsac_guard_impact_slip_neg_reverses_jac_SZ_RES 1
+#define dsac_guard_impact_slip_neg_reverses_jac_SZ_IW 0
+#define dsac_guard_impact_slip_neg_reverses_jac_SZ_W 0
 int dsac_guard_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_slip_pos_alloc_mem(void);
 int dsac_guard_impact_slip_pos_init_mem(int mem);
@@ -1571,6 +3419,69 @@ int dsac_guard_impact_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int
 #define dsac_guard_impact_slip_pos_enabled_SZ_RES 1
 #define dsac_guard_impact_slip_pos_enabled_SZ_IW 0
 #define dsac_guard_impact_slip_pos_enabled_SZ_W 0
+int dsac_guard_impact_slip_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_slip_pos_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_slip_pos_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_slip_pos_flight_bounced_checkout(void);
+void dsac_guard_impact_slip_pos_flight_bounced_release(int mem);
+void dsac_guard_impact_slip_pos_flight_bounced_incref(void);
+void dsac_guard_impact_slip_pos_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_slip_pos_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_slip_pos_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_slip_pos_flight_bounced_SZ_W 0
+int dsac_guard_impact_slip_pos_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_slip_pos_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_slip_pos_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_slip_pos_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_slip_pos_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_slip_pos_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_slip_pos_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_slip_pos_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_slip_pos_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_slip_pos_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_slip_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_slip_pos_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_slip_pos_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_slip_pos_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_slip_pos_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_slip_pos_flight_bounced_jac_incref(void);
+void dsac_guard_impact_slip_pos_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_slip_pos_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_slip_pos_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_slip_pos_flight_bounced_jac_SZ_W 0
 int dsac_guard_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_impact_slip_pos_jac_alloc_mem(void);
 int dsac_guard_impact_slip_pos_jac_init_mem(int mem);
@@ -1592,6 +3503,132 @@ int dsac_guard_impact_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define dsac_guard_impact_slip_pos_jac_SZ_RES 1
 #define dsac_guard_impact_slip_pos_jac_SZ_IW 0
 #define dsac_guard_impact_slip_pos_jac_SZ_W 0
+int dsac_guard_impact_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_reverses_alloc_mem(void);
+int dsac_guard_impact_slip_pos_reverses_init_mem(int mem);
+void dsac_guard_impact_slip_pos_reverses_free_mem(int mem);
+int dsac_guard_impact_slip_pos_reverses_checkout(void);
+void dsac_guard_impact_slip_pos_reverses_release(int mem);
+void dsac_guard_impact_slip_pos_reverses_incref(void);
+void dsac_guard_impact_slip_pos_reverses_decref(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_reverses_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_reverses_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_reverses_SZ_RES 1
+#define dsac_guard_impact_slip_pos_reverses_SZ_IW 0
+#define dsac_guard_impact_slip_pos_reverses_SZ_W 0
+int dsac_guard_impact_slip_pos_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_reverses_enabled_alloc_mem(void);
+int dsac_guard_impact_slip_pos_reverses_enabled_init_mem(int mem);
+void dsac_guard_impact_slip_pos_reverses_enabled_free_mem(int mem);
+int dsac_guard_impact_slip_pos_reverses_enabled_checkout(void);
+void dsac_guard_impact_slip_pos_reverses_enabled_release(int mem);
+void dsac_guard_impact_slip_pos_reverses_enabled_incref(void);
+void dsac_guard_impact_slip_pos_reverses_enabled_decref(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_enabled_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_enabled_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_reverses_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_reverses_enabled_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_reverses_enabled_SZ_RES 1
+#define dsac_guard_impact_slip_pos_reverses_enabled_SZ_IW 0
+#define dsac_guard_impact_slip_pos_reverses_enabled_SZ_W 0
+int dsac_guard_impact_slip_pos_reverses_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_alloc_mem(void);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_init_mem(int mem);
+void dsac_guard_impact_slip_pos_reverses_flight_bounced_free_mem(int mem);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_checkout(void);
+void dsac_guard_impact_slip_pos_reverses_flight_bounced_release(int mem);
+void dsac_guard_impact_slip_pos_reverses_flight_bounced_incref(void);
+void dsac_guard_impact_slip_pos_reverses_flight_bounced_decref(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_flight_bounced_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_flight_bounced_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_reverses_flight_bounced_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_flight_bounced_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_bounced_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_reverses_flight_bounced_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_reverses_flight_bounced_SZ_RES 1
+#define dsac_guard_impact_slip_pos_reverses_flight_bounced_SZ_IW 0
+#define dsac_guard_impact_slip_pos_reverses_flight_bounced_SZ_W 0
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_alloc_mem(void);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_init_mem(int mem);
+void dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_free_mem(int mem);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_checkout(void);
+void dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_release(int mem);
+void dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_incref(void);
+void dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_decref(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_SZ_RES 1
+#define dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_SZ_IW 0
+#define dsac_guard_impact_slip_pos_reverses_flight_bounced_enabled_SZ_W 0
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_alloc_mem(void);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_init_mem(int mem);
+void dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_free_mem(int mem);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_checkout(void);
+void dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_release(int mem);
+void dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_incref(void);
+void dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_decref(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_SZ_RES 1
+#define dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_SZ_IW 0
+#define dsac_guard_impact_slip_pos_reverses_flight_bounced_jac_SZ_W 0
+int dsac_guard_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_guard_impact_slip_pos_reverses_jac_alloc_mem(void);
+int dsac_guard_impact_slip_pos_reverses_jac_init_mem(int mem);
+void dsac_guard_impact_slip_pos_reverses_jac_free_mem(int mem);
+int dsac_guard_impact_slip_pos_reverses_jac_checkout(void);
+void dsac_guard_impact_slip_pos_reverses_jac_release(int mem);
+void dsac_guard_impact_slip_pos_reverses_jac_incref(void);
+void dsac_guard_impact_slip_pos_reverses_jac_decref(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_jac_n_in(void);
+casadi_int dsac_guard_impact_slip_pos_reverses_jac_n_out(void);
+casadi_real dsac_guard_impact_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* dsac_guard_impact_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_guard_impact_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int dsac_guard_impact_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_guard_impact_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_guard_impact_slip_pos_reverses_jac_SZ_ARG 2
+#define dsac_guard_impact_slip_pos_reverses_jac_SZ_RES 1
+#define dsac_guard_impact_slip_pos_reverses_jac_SZ_IW 0
+#define dsac_guard_impact_slip_pos_reverses_jac_SZ_W 0
 int dsac_guard_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_guard_motor_phase_alloc_mem(void);
 int dsac_guard_motor_phase_init_mem(int mem);
@@ -2705,6 +4742,720 @@ int dsac_reset_impact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define dsac_reset_impact_SZ_RES 1
 #define dsac_reset_impact_SZ_IW 0
 #define dsac_reset_impact_SZ_W 0
+int dsac_reset_impact_bounces_reverse_c_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_c_neg_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_c_neg_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_c_neg_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_c_neg_checkout(void);
+void dsac_reset_impact_bounces_reverse_c_neg_release(int mem);
+void dsac_reset_impact_bounces_reverse_c_neg_incref(void);
+void dsac_reset_impact_bounces_reverse_c_neg_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_neg_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_neg_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_c_neg_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_neg_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_neg_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_c_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_c_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_c_neg_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_c_neg_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_c_neg_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_c_neg_SZ_W 0
+int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_checkout(void);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_release(int mem);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_incref(void);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_SZ_W 0
+int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_incref(void);
+void dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_c_neg_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_reverse_c_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_c_neg_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_c_neg_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_c_neg_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_c_neg_jac_checkout(void);
+void dsac_reset_impact_bounces_reverse_c_neg_jac_release(int mem);
+void dsac_reset_impact_bounces_reverse_c_neg_jac_incref(void);
+void dsac_reset_impact_bounces_reverse_c_neg_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_neg_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_neg_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_c_neg_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_neg_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_neg_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_c_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_c_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_c_neg_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_c_neg_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_c_neg_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_c_neg_jac_SZ_W 0
+int dsac_reset_impact_bounces_reverse_c_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_c_pos_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_c_pos_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_c_pos_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_c_pos_checkout(void);
+void dsac_reset_impact_bounces_reverse_c_pos_release(int mem);
+void dsac_reset_impact_bounces_reverse_c_pos_incref(void);
+void dsac_reset_impact_bounces_reverse_c_pos_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_pos_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_pos_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_c_pos_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_pos_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_pos_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_c_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_c_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_c_pos_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_c_pos_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_c_pos_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_c_pos_SZ_W 0
+int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_checkout(void);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_release(int mem);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_incref(void);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_SZ_W 0
+int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_incref(void);
+void dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_c_pos_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_reverse_c_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_c_pos_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_c_pos_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_c_pos_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_c_pos_jac_checkout(void);
+void dsac_reset_impact_bounces_reverse_c_pos_jac_release(int mem);
+void dsac_reset_impact_bounces_reverse_c_pos_jac_incref(void);
+void dsac_reset_impact_bounces_reverse_c_pos_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_pos_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_c_pos_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_c_pos_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_pos_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_c_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_c_pos_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_c_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_c_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_c_pos_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_c_pos_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_c_pos_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_c_pos_jac_SZ_W 0
+int dsac_reset_impact_bounces_reverse_r_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_r_neg_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_r_neg_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_r_neg_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_r_neg_checkout(void);
+void dsac_reset_impact_bounces_reverse_r_neg_release(int mem);
+void dsac_reset_impact_bounces_reverse_r_neg_incref(void);
+void dsac_reset_impact_bounces_reverse_r_neg_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_neg_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_neg_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_r_neg_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_neg_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_neg_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_r_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_r_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_r_neg_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_r_neg_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_r_neg_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_r_neg_SZ_W 0
+int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_checkout(void);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_release(int mem);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_incref(void);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_SZ_W 0
+int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_incref(void);
+void dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_r_neg_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_reverse_r_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_r_neg_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_r_neg_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_r_neg_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_r_neg_jac_checkout(void);
+void dsac_reset_impact_bounces_reverse_r_neg_jac_release(int mem);
+void dsac_reset_impact_bounces_reverse_r_neg_jac_incref(void);
+void dsac_reset_impact_bounces_reverse_r_neg_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_neg_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_neg_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_r_neg_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_neg_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_neg_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_r_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_r_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_r_neg_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_r_neg_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_r_neg_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_r_neg_jac_SZ_W 0
+int dsac_reset_impact_bounces_reverse_r_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_r_pos_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_r_pos_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_r_pos_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_r_pos_checkout(void);
+void dsac_reset_impact_bounces_reverse_r_pos_release(int mem);
+void dsac_reset_impact_bounces_reverse_r_pos_incref(void);
+void dsac_reset_impact_bounces_reverse_r_pos_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_pos_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_pos_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_r_pos_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_pos_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_pos_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_r_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_r_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_r_pos_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_r_pos_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_r_pos_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_r_pos_SZ_W 0
+int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_checkout(void);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_release(int mem);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_incref(void);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_SZ_W 0
+int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_incref(void);
+void dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_r_pos_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_reverse_r_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_reverse_r_pos_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_reverse_r_pos_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_reverse_r_pos_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_reverse_r_pos_jac_checkout(void);
+void dsac_reset_impact_bounces_reverse_r_pos_jac_release(int mem);
+void dsac_reset_impact_bounces_reverse_r_pos_jac_incref(void);
+void dsac_reset_impact_bounces_reverse_r_pos_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_pos_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_reverse_r_pos_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_reverse_r_pos_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_pos_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_reverse_r_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_reverse_r_pos_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_reverse_r_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_reverse_r_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_reverse_r_pos_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_reverse_r_pos_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_reverse_r_pos_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_reverse_r_pos_jac_SZ_W 0
+int dsac_reset_impact_bounces_slide_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_slide_neg_alloc_mem(void);
+int dsac_reset_impact_bounces_slide_neg_init_mem(int mem);
+void dsac_reset_impact_bounces_slide_neg_free_mem(int mem);
+int dsac_reset_impact_bounces_slide_neg_checkout(void);
+void dsac_reset_impact_bounces_slide_neg_release(int mem);
+void dsac_reset_impact_bounces_slide_neg_incref(void);
+void dsac_reset_impact_bounces_slide_neg_decref(void);
+casadi_int dsac_reset_impact_bounces_slide_neg_n_in(void);
+casadi_int dsac_reset_impact_bounces_slide_neg_n_out(void);
+casadi_real dsac_reset_impact_bounces_slide_neg_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_neg_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_neg_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_neg_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_neg_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_slide_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_slide_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_slide_neg_SZ_ARG 2
+#define dsac_reset_impact_bounces_slide_neg_SZ_RES 1
+#define dsac_reset_impact_bounces_slide_neg_SZ_IW 0
+#define dsac_reset_impact_bounces_slide_neg_SZ_W 0
+int dsac_reset_impact_bounces_slide_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_slide_neg_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_bounces_slide_neg_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_bounces_slide_neg_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_bounces_slide_neg_flight_bounced_checkout(void);
+void dsac_reset_impact_bounces_slide_neg_flight_bounced_release(int mem);
+void dsac_reset_impact_bounces_slide_neg_flight_bounced_incref(void);
+void dsac_reset_impact_bounces_slide_neg_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_bounces_slide_neg_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_slide_neg_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_slide_neg_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_neg_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_neg_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_neg_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_neg_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_slide_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_slide_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_slide_neg_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_slide_neg_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_bounces_slide_neg_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_bounces_slide_neg_flight_bounced_SZ_W 0
+int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_incref(void);
+void dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_slide_neg_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_slide_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_slide_neg_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_slide_neg_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_slide_neg_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_slide_neg_jac_checkout(void);
+void dsac_reset_impact_bounces_slide_neg_jac_release(int mem);
+void dsac_reset_impact_bounces_slide_neg_jac_incref(void);
+void dsac_reset_impact_bounces_slide_neg_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_slide_neg_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_slide_neg_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_slide_neg_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_neg_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_neg_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_neg_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_slide_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_slide_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_slide_neg_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_slide_neg_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_slide_neg_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_slide_neg_jac_SZ_W 0
+int dsac_reset_impact_bounces_slide_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_slide_pos_alloc_mem(void);
+int dsac_reset_impact_bounces_slide_pos_init_mem(int mem);
+void dsac_reset_impact_bounces_slide_pos_free_mem(int mem);
+int dsac_reset_impact_bounces_slide_pos_checkout(void);
+void dsac_reset_impact_bounces_slide_pos_release(int mem);
+void dsac_reset_impact_bounces_slide_pos_incref(void);
+void dsac_reset_impact_bounces_slide_pos_decref(void);
+casadi_int dsac_reset_impact_bounces_slide_pos_n_in(void);
+casadi_int dsac_reset_impact_bounces_slide_pos_n_out(void);
+casadi_real dsac_reset_impact_bounces_slide_pos_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_pos_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_pos_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_pos_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_pos_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_slide_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_slide_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_slide_pos_SZ_ARG 2
+#define dsac_reset_impact_bounces_slide_pos_SZ_RES 1
+#define dsac_reset_impact_bounces_slide_pos_SZ_IW 0
+#define dsac_reset_impact_bounces_slide_pos_SZ_W 0
+int dsac_reset_impact_bounces_slide_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_slide_pos_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_bounces_slide_pos_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_bounces_slide_pos_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_bounces_slide_pos_flight_bounced_checkout(void);
+void dsac_reset_impact_bounces_slide_pos_flight_bounced_release(int mem);
+void dsac_reset_impact_bounces_slide_pos_flight_bounced_incref(void);
+void dsac_reset_impact_bounces_slide_pos_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_bounces_slide_pos_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_slide_pos_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_slide_pos_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_pos_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_pos_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_pos_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_pos_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_slide_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_slide_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_slide_pos_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_slide_pos_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_bounces_slide_pos_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_bounces_slide_pos_flight_bounced_SZ_W 0
+int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_incref(void);
+void dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_slide_pos_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_slide_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_slide_pos_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_slide_pos_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_slide_pos_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_slide_pos_jac_checkout(void);
+void dsac_reset_impact_bounces_slide_pos_jac_release(int mem);
+void dsac_reset_impact_bounces_slide_pos_jac_incref(void);
+void dsac_reset_impact_bounces_slide_pos_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_slide_pos_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_slide_pos_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_slide_pos_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_pos_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_slide_pos_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_slide_pos_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_slide_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_slide_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_slide_pos_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_slide_pos_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_slide_pos_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_slide_pos_jac_SZ_W 0
+int dsac_reset_impact_bounces_stick_c(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_stick_c_alloc_mem(void);
+int dsac_reset_impact_bounces_stick_c_init_mem(int mem);
+void dsac_reset_impact_bounces_stick_c_free_mem(int mem);
+int dsac_reset_impact_bounces_stick_c_checkout(void);
+void dsac_reset_impact_bounces_stick_c_release(int mem);
+void dsac_reset_impact_bounces_stick_c_incref(void);
+void dsac_reset_impact_bounces_stick_c_decref(void);
+casadi_int dsac_reset_impact_bounces_stick_c_n_in(void);
+casadi_int dsac_reset_impact_bounces_stick_c_n_out(void);
+casadi_real dsac_reset_impact_bounces_stick_c_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_c_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_c_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_c_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_c_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_stick_c_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_stick_c_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_stick_c_SZ_ARG 2
+#define dsac_reset_impact_bounces_stick_c_SZ_RES 1
+#define dsac_reset_impact_bounces_stick_c_SZ_IW 0
+#define dsac_reset_impact_bounces_stick_c_SZ_W 0
+int dsac_reset_impact_bounces_stick_c_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_stick_c_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_bounces_stick_c_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_bounces_stick_c_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_bounces_stick_c_flight_bounced_checkout(void);
+void dsac_reset_impact_bounces_stick_c_flight_bounced_release(int mem);
+void dsac_reset_impact_bounces_stick_c_flight_bounced_incref(void);
+void dsac_reset_impact_bounces_stick_c_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_bounces_stick_c_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_stick_c_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_stick_c_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_c_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_c_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_c_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_c_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_stick_c_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_stick_c_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_stick_c_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_stick_c_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_bounces_stick_c_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_bounces_stick_c_flight_bounced_SZ_W 0
+int dsac_reset_impact_bounces_stick_c_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_stick_c_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_bounces_stick_c_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_bounces_stick_c_flight_bounced_jac_incref(void);
+void dsac_reset_impact_bounces_stick_c_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_stick_c_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_c_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_c_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_c_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_c_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_stick_c_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_stick_c_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_stick_c_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_stick_c_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_stick_c_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_stick_c_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_stick_c_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_stick_c_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_stick_c_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_stick_c_jac_checkout(void);
+void dsac_reset_impact_bounces_stick_c_jac_release(int mem);
+void dsac_reset_impact_bounces_stick_c_jac_incref(void);
+void dsac_reset_impact_bounces_stick_c_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_stick_c_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_stick_c_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_stick_c_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_c_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_c_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_c_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_c_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_stick_c_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_stick_c_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_stick_c_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_stick_c_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_stick_c_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_stick_c_jac_SZ_W 0
+int dsac_reset_impact_bounces_stick_r(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_stick_r_alloc_mem(void);
+int dsac_reset_impact_bounces_stick_r_init_mem(int mem);
+void dsac_reset_impact_bounces_stick_r_free_mem(int mem);
+int dsac_reset_impact_bounces_stick_r_checkout(void);
+void dsac_reset_impact_bounces_stick_r_release(int mem);
+void dsac_reset_impact_bounces_stick_r_incref(void);
+void dsac_reset_impact_bounces_stick_r_decref(void);
+casadi_int dsac_reset_impact_bounces_stick_r_n_in(void);
+casadi_int dsac_reset_impact_bounces_stick_r_n_out(void);
+casadi_real dsac_reset_impact_bounces_stick_r_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_r_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_r_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_r_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_r_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_stick_r_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_stick_r_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_stick_r_SZ_ARG 2
+#define dsac_reset_impact_bounces_stick_r_SZ_RES 1
+#define dsac_reset_impact_bounces_stick_r_SZ_IW 0
+#define dsac_reset_impact_bounces_stick_r_SZ_W 0
+int dsac_reset_impact_bounces_stick_r_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_stick_r_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_bounces_stick_r_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_bounces_stick_r_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_bounces_stick_r_flight_bounced_checkout(void);
+void dsac_reset_impact_bounces_stick_r_flight_bounced_release(int mem);
+void dsac_reset_impact_bounces_stick_r_flight_bounced_incref(void);
+void dsac_reset_impact_bounces_stick_r_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_bounces_stick_r_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_bounces_stick_r_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_bounces_stick_r_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_r_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_r_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_r_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_r_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_stick_r_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_stick_r_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_stick_r_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_bounces_stick_r_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_bounces_stick_r_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_bounces_stick_r_flight_bounced_SZ_W 0
+int dsac_reset_impact_bounces_stick_r_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_stick_r_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_bounces_stick_r_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_bounces_stick_r_flight_bounced_jac_incref(void);
+void dsac_reset_impact_bounces_stick_r_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_stick_r_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_r_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_r_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_r_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_r_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_stick_r_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_stick_r_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_stick_r_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_stick_r_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_stick_r_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_bounces_stick_r_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_bounces_stick_r_jac_alloc_mem(void);
+int dsac_reset_impact_bounces_stick_r_jac_init_mem(int mem);
+void dsac_reset_impact_bounces_stick_r_jac_free_mem(int mem);
+int dsac_reset_impact_bounces_stick_r_jac_checkout(void);
+void dsac_reset_impact_bounces_stick_r_jac_release(int mem);
+void dsac_reset_impact_bounces_stick_r_jac_incref(void);
+void dsac_reset_impact_bounces_stick_r_jac_decref(void);
+casadi_int dsac_reset_impact_bounces_stick_r_jac_n_in(void);
+casadi_int dsac_reset_impact_bounces_stick_r_jac_n_out(void);
+casadi_real dsac_reset_impact_bounces_stick_r_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_r_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_bounces_stick_r_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_r_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_bounces_stick_r_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_bounces_stick_r_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_bounces_stick_r_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_bounces_stick_r_jac_SZ_ARG 2
+#define dsac_reset_impact_bounces_stick_r_jac_SZ_RES 1
+#define dsac_reset_impact_bounces_stick_r_jac_SZ_IW 0
+#define dsac_reset_impact_bounces_stick_r_jac_SZ_W 0
+int dsac_reset_impact_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_flight_bounced_checkout(void);
+void dsac_reset_impact_flight_bounced_release(int mem);
+void dsac_reset_impact_flight_bounced_incref(void);
+void dsac_reset_impact_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_flight_bounced_SZ_W 0
+int dsac_reset_impact_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_flight_bounced_jac_incref(void);
+void dsac_reset_impact_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_flight_bounced_jac_SZ_W 0
 int dsac_reset_impact_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_jac_alloc_mem(void);
 int dsac_reset_impact_jac_init_mem(int mem);
@@ -2747,6 +5498,48 @@ int dsac_reset_impact_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define dsac_reset_impact_slip_neg_SZ_RES 1
 #define dsac_reset_impact_slip_neg_SZ_IW 0
 #define dsac_reset_impact_slip_neg_SZ_W 0
+int dsac_reset_impact_slip_neg_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_neg_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_slip_neg_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_slip_neg_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_slip_neg_flight_bounced_checkout(void);
+void dsac_reset_impact_slip_neg_flight_bounced_release(int mem);
+void dsac_reset_impact_slip_neg_flight_bounced_incref(void);
+void dsac_reset_impact_slip_neg_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_slip_neg_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_slip_neg_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_slip_neg_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_neg_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_neg_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_neg_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_slip_neg_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_slip_neg_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_slip_neg_flight_bounced_SZ_W 0
+int dsac_reset_impact_slip_neg_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_neg_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_slip_neg_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_slip_neg_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_slip_neg_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_slip_neg_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_slip_neg_flight_bounced_jac_incref(void);
+void dsac_reset_impact_slip_neg_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_slip_neg_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_slip_neg_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_slip_neg_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_neg_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_neg_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_neg_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_slip_neg_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_slip_neg_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_slip_neg_flight_bounced_jac_SZ_W 0
 int dsac_reset_impact_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_slip_neg_jac_alloc_mem(void);
 int dsac_reset_impact_slip_neg_jac_init_mem(int mem);
@@ -2768,6 +5561,90 @@ int dsac_reset_impact_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define dsac_reset_impact_slip_neg_jac_SZ_RES 1
 #define dsac_reset_impact_slip_neg_jac_SZ_IW 0
 #define dsac_reset_impact_slip_neg_jac_SZ_W 0
+int dsac_reset_impact_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_neg_reverses_alloc_mem(void);
+int dsac_reset_impact_slip_neg_reverses_init_mem(int mem);
+void dsac_reset_impact_slip_neg_reverses_free_mem(int mem);
+int dsac_reset_impact_slip_neg_reverses_checkout(void);
+void dsac_reset_impact_slip_neg_reverses_release(int mem);
+void dsac_reset_impact_slip_neg_reverses_incref(void);
+void dsac_reset_impact_slip_neg_reverses_decref(void);
+casadi_int dsac_reset_impact_slip_neg_reverses_n_in(void);
+casadi_int dsac_reset_impact_slip_neg_reverses_n_out(void);
+casadi_real dsac_reset_impact_slip_neg_reverses_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_reverses_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_reverses_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_reverses_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_neg_reverses_SZ_ARG 2
+#define dsac_reset_impact_slip_neg_reverses_SZ_RES 1
+#define dsac_reset_impact_slip_neg_reverses_SZ_IW 0
+#define dsac_reset_impact_slip_neg_reverses_SZ_W 0
+int dsac_reset_impact_slip_neg_reverses_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_neg_reverses_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_slip_neg_reverses_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_slip_neg_reverses_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_slip_neg_reverses_flight_bounced_checkout(void);
+void dsac_reset_impact_slip_neg_reverses_flight_bounced_release(int mem);
+void dsac_reset_impact_slip_neg_reverses_flight_bounced_incref(void);
+void dsac_reset_impact_slip_neg_reverses_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_slip_neg_reverses_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_slip_neg_reverses_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_slip_neg_reverses_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_reverses_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_reverses_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_reverses_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_reverses_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_neg_reverses_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_neg_reverses_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_neg_reverses_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_slip_neg_reverses_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_slip_neg_reverses_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_slip_neg_reverses_flight_bounced_SZ_W 0
+int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_incref(void);
+void dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_slip_neg_reverses_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_neg_reverses_jac_alloc_mem(void);
+int dsac_reset_impact_slip_neg_reverses_jac_init_mem(int mem);
+void dsac_reset_impact_slip_neg_reverses_jac_free_mem(int mem);
+int dsac_reset_impact_slip_neg_reverses_jac_checkout(void);
+void dsac_reset_impact_slip_neg_reverses_jac_release(int mem);
+void dsac_reset_impact_slip_neg_reverses_jac_incref(void);
+void dsac_reset_impact_slip_neg_reverses_jac_decref(void);
+casadi_int dsac_reset_impact_slip_neg_reverses_jac_n_in(void);
+casadi_int dsac_reset_impact_slip_neg_reverses_jac_n_out(void);
+casadi_real dsac_reset_impact_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_neg_reverses_jac_SZ_ARG 2
+#define dsac_reset_impact_slip_neg_reverses_jac_SZ_RES 1
+#define dsac_reset_impact_slip_neg_reverses_jac_SZ_IW 0
+#define dsac_reset_impact_slip_neg_reverses_jac_SZ_W 0
 int dsac_reset_impact_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_slip_pos_alloc_mem(void);
 int dsac_reset_impact_slip_pos_init_mem(int mem);
@@ -2789,6 +5666,48 @@ int dsac_reset_impact_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res
 #define dsac_reset_impact_slip_pos_SZ_RES 1
 #define dsac_reset_impact_slip_pos_SZ_IW 0
 #define dsac_reset_impact_slip_pos_SZ_W 0
+int dsac_reset_impact_slip_pos_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_pos_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_slip_pos_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_slip_pos_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_slip_pos_flight_bounced_checkout(void);
+void dsac_reset_impact_slip_pos_flight_bounced_release(int mem);
+void dsac_reset_impact_slip_pos_flight_bounced_incref(void);
+void dsac_reset_impact_slip_pos_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_slip_pos_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_slip_pos_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_slip_pos_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_pos_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_pos_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_pos_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_slip_pos_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_slip_pos_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_slip_pos_flight_bounced_SZ_W 0
+int dsac_reset_impact_slip_pos_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_pos_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_slip_pos_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_slip_pos_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_slip_pos_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_slip_pos_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_slip_pos_flight_bounced_jac_incref(void);
+void dsac_reset_impact_slip_pos_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_slip_pos_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_slip_pos_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_slip_pos_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_pos_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_pos_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_pos_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_slip_pos_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_slip_pos_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_slip_pos_flight_bounced_jac_SZ_W 0
 int dsac_reset_impact_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_impact_slip_pos_jac_alloc_mem(void);
 int dsac_reset_impact_slip_pos_jac_init_mem(int mem);
@@ -2810,6 +5729,90 @@ int dsac_reset_impact_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define dsac_reset_impact_slip_pos_jac_SZ_RES 1
 #define dsac_reset_impact_slip_pos_jac_SZ_IW 0
 #define dsac_reset_impact_slip_pos_jac_SZ_W 0
+int dsac_reset_impact_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_pos_reverses_alloc_mem(void);
+int dsac_reset_impact_slip_pos_reverses_init_mem(int mem);
+void dsac_reset_impact_slip_pos_reverses_free_mem(int mem);
+int dsac_reset_impact_slip_pos_reverses_checkout(void);
+void dsac_reset_impact_slip_pos_reverses_release(int mem);
+void dsac_reset_impact_slip_pos_reverses_incref(void);
+void dsac_reset_impact_slip_pos_reverses_decref(void);
+casadi_int dsac_reset_impact_slip_pos_reverses_n_in(void);
+casadi_int dsac_reset_impact_slip_pos_reverses_n_out(void);
+casadi_real dsac_reset_impact_slip_pos_reverses_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_reverses_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_reverses_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_reverses_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_reverses_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_pos_reverses_SZ_ARG 2
+#define dsac_reset_impact_slip_pos_reverses_SZ_RES 1
+#define dsac_reset_impact_slip_pos_reverses_SZ_IW 0
+#define dsac_reset_impact_slip_pos_reverses_SZ_W 0
+int dsac_reset_impact_slip_pos_reverses_flight_bounced(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_pos_reverses_flight_bounced_alloc_mem(void);
+int dsac_reset_impact_slip_pos_reverses_flight_bounced_init_mem(int mem);
+void dsac_reset_impact_slip_pos_reverses_flight_bounced_free_mem(int mem);
+int dsac_reset_impact_slip_pos_reverses_flight_bounced_checkout(void);
+void dsac_reset_impact_slip_pos_reverses_flight_bounced_release(int mem);
+void dsac_reset_impact_slip_pos_reverses_flight_bounced_incref(void);
+void dsac_reset_impact_slip_pos_reverses_flight_bounced_decref(void);
+casadi_int dsac_reset_impact_slip_pos_reverses_flight_bounced_n_in(void);
+casadi_int dsac_reset_impact_slip_pos_reverses_flight_bounced_n_out(void);
+casadi_real dsac_reset_impact_slip_pos_reverses_flight_bounced_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_reverses_flight_bounced_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_reverses_flight_bounced_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_reverses_flight_bounced_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_reverses_flight_bounced_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_pos_reverses_flight_bounced_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_pos_reverses_flight_bounced_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_pos_reverses_flight_bounced_SZ_ARG 2
+#define dsac_reset_impact_slip_pos_reverses_flight_bounced_SZ_RES 1
+#define dsac_reset_impact_slip_pos_reverses_flight_bounced_SZ_IW 0
+#define dsac_reset_impact_slip_pos_reverses_flight_bounced_SZ_W 0
+int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_alloc_mem(void);
+int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_init_mem(int mem);
+void dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_free_mem(int mem);
+int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_checkout(void);
+void dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_release(int mem);
+void dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_incref(void);
+void dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_decref(void);
+casadi_int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_n_in(void);
+casadi_int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_n_out(void);
+casadi_real dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_SZ_ARG 2
+#define dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_SZ_RES 1
+#define dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_SZ_IW 0
+#define dsac_reset_impact_slip_pos_reverses_flight_bounced_jac_SZ_W 0
+int dsac_reset_impact_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int dsac_reset_impact_slip_pos_reverses_jac_alloc_mem(void);
+int dsac_reset_impact_slip_pos_reverses_jac_init_mem(int mem);
+void dsac_reset_impact_slip_pos_reverses_jac_free_mem(int mem);
+int dsac_reset_impact_slip_pos_reverses_jac_checkout(void);
+void dsac_reset_impact_slip_pos_reverses_jac_release(int mem);
+void dsac_reset_impact_slip_pos_reverses_jac_incref(void);
+void dsac_reset_impact_slip_pos_reverses_jac_decref(void);
+casadi_int dsac_reset_impact_slip_pos_reverses_jac_n_in(void);
+casadi_int dsac_reset_impact_slip_pos_reverses_jac_n_out(void);
+casadi_real dsac_reset_impact_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* dsac_reset_impact_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* dsac_reset_impact_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int dsac_reset_impact_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int dsac_reset_impact_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define dsac_reset_impact_slip_pos_reverses_jac_SZ_ARG 2
+#define dsac_reset_impact_slip_pos_reverses_jac_SZ_RES 1
+#define dsac_reset_impact_slip_pos_reverses_jac_SZ_IW 0
+#define dsac_reset_impact_slip_pos_reverses_jac_SZ_W 0
 int dsac_reset_motor_phase(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int dsac_reset_motor_phase_alloc_mem(void);
 int dsac_reset_motor_phase_init_mem(int mem);

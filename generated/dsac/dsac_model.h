@@ -9,7 +9,7 @@
 
 #include <math.h>   /* INFINITY: a friction coefficient's default, the no-slip pin */
 
-#define DSAC_N_PARAMS 14
+#define DSAC_N_PARAMS 16
 #define DSAC_P_m1 0 /* kg: leg mass */
 #define DSAC_P_m2 1 /* kg: body mass */
 #define DSAC_P_l1 2 /* m: leg length */
@@ -22,8 +22,10 @@
 #define DSAC_P_omega 9 /* rad/s: motor sinusoid frequency */
 #define DSAC_P_A 10 /* rad: motor sinusoid amplitude */
 #define DSAC_P_mu_wall 11 /* 1: tip-wall Coulomb friction coefficient (inf: no-slip pin) */
-#define DSAC_P_touch_check 12 /* 1: 1: a touch of the hinge or body with a wall ends the run (0: the thesis's reading, only the tip touches) */
-#define DSAC_P_painleve 13 /* 1: Painleve reading of a frictional contact: 0 stop with painleve_paradox, 1 keep contact until the cone then leave, 2 leave as soon as flight is consistent (finite mu_wall only) */
+#define DSAC_P_e_wall 12 /* 1: tip-wall coefficient of restitution (Poisson's; 0: plastic, the thesis) */
+#define DSAC_P_v_bounce 13 /* m/s: approach speed of the tip below which an impact stays plastic (with e_wall > 0) */
+#define DSAC_P_touch_check 14 /* 1: 1: a touch of the hinge or body with a wall ends the run (0: the thesis's reading, only the tip touches) */
+#define DSAC_P_painleve 15 /* 1: Painleve reading of a frictional contact: 0 stop with painleve_paradox, 1 keep contact until the cone then leave, 2 leave as soon as flight is consistent (finite mu_wall only) */
 
 static const double dsac_default_params[DSAC_N_PARAMS] = {
     0.3, /* m1 */
@@ -38,6 +40,8 @@ static const double dsac_default_params[DSAC_N_PARAMS] = {
     15.0, /* omega */
     0.8, /* A */
     INFINITY, /* mu_wall */
+    0.0, /* e_wall */
+    0.001, /* v_bounce */
     0.0, /* touch_check */
     0.0 /* painleve */
 };
@@ -77,5 +81,14 @@ static const double dsac_default_params[DSAC_N_PARAMS] = {
 #define DSAC_STANCE_SLIP_NEG_X_y_dot 4
 #define DSAC_STANCE_SLIP_NEG_X_theta_dot 5
 #define DSAC_STANCE_SLIP_NEG_X_tau 6
+
+#define DSAC_FLIGHT_BOUNCED_NX 7
+#define DSAC_FLIGHT_BOUNCED_X_x 0
+#define DSAC_FLIGHT_BOUNCED_X_y 1
+#define DSAC_FLIGHT_BOUNCED_X_theta 2
+#define DSAC_FLIGHT_BOUNCED_X_x_dot 3
+#define DSAC_FLIGHT_BOUNCED_X_y_dot 4
+#define DSAC_FLIGHT_BOUNCED_X_theta_dot 5
+#define DSAC_FLIGHT_BOUNCED_X_tau 6
 
 #endif
