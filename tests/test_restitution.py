@@ -45,16 +45,17 @@ def process(G, v0, mu, e):
         def end(P, _y):
             return P - (1 + e) * p_c if p_c is not None else -1.0
         end.terminal = True
-        events = [vn_zero, end] + ([vt_zero] if mode == "slide" and s != 0 else [])
+        # (an event function already at zero where a segment starts would fire there again)
+        events = [vn_zero if p_c is None else end, end] + ([vt_zero] if mode == "slide" and s != 0 else [])
         sol = solve_ivp(lambda _P, _y: [a + b * r, b + c * r, r], (pn, pn + 1e4), [vn, vt, pt], events=events,
                         rtol=1e-12, atol=1e-14)
         i = min((k for k, te in enumerate(sol.t_events) if len(te)), key=lambda k: sol.t_events[k][0])
         pn, (vn, vt, pt) = sol.t_events[i][0], sol.y_events[i][0]
-        if i == 0:
+        if i == 0 and p_c is None:
             p_c = pn
             if e == 0:
                 return (pn, pt), modes
-        elif i == 1:
+        elif i in (0, 1):
             return (pn, pt), modes
         else:
             vt = 0.0
@@ -136,3 +137,46 @@ def test_ball_bounces_apex_heights_and_zeno_time(ball):
     assert len(apexes) == n_bounces
     for k, ev in enumerate(apexes, start=1):
         assert ev.x_minus[1] == pytest.approx(e ** (2 * k) * h, abs=1e-9)
+
+
+def dsac_process(m, x, p, mu):
+    """The DSAC's impact at the far wall integrated in generalized velocities (tip (x, y) is a
+    coordinate: A = [I 0]; n = (-1, 0), t = (0, 1) before the mirror flip), then the flip."""
+    M = np.asarray(m.f("flight_mass_matrix")(x, p), float)
+    A = np.array([[1.0, 0, 0], [0, 1.0, 0]])
+    n, t = np.array([-1.0, 0]), np.array([0, 1.0])
+    Minv_At = np.linalg.solve(M, A.T)
+    G2 = A @ Minv_At
+    G = np.array([[n @ G2 @ n, n @ G2 @ t], [t @ G2 @ n, t @ G2 @ t]])
+    v0 = np.array([n @ x[3:5], t @ x[3:5]])
+    (pn, pt), modes = process(G, v0, mu, 0.0)
+    qd = x[3:6] + Minv_At @ (n * pn + t * pt)
+    flipped = np.array([-x[0], x[1], -x[2], -qd[0], qd[1], -qd[2], x[6] + math.pi])
+    return flipped, modes, G
+
+
+def test_dsac_impacts_whose_slip_stops_stick_or_reverse_as_the_integrated_process():
+    from climb.planner.sim.model import load_model
+    m = load_model("dsac")
+    rng = np.random.default_rng(3)
+    found = {}
+    for _ in range(400):
+        x = np.array([0.045, 0.0, rng.uniform(-1, 1), rng.uniform(0.05, 1), rng.uniform(-0.3, 0.3),
+                      rng.uniform(-5, 5), rng.uniform(0, 2 * math.pi)])
+        p0 = m.with_params({"I1": 1e-3, "omega": 10.0})
+        G = dsac_process(m, x, p0, 1.0)[2]
+        ratio = abs(G[0, 1] / G[1, 1])
+        for kind, mu in (("stick", 1.3 * ratio), ("reverse", 0.7 * ratio)):
+            p = m.with_params({"I1": 1e-3, "omega": 10.0, "mu_wall": mu})
+            ref, modes, _G = dsac_process(m, x, p, mu)
+            if len(modes) < 2:
+                continue            # the slip lasted: not the case tested here
+            s = "pos" if x[4] > 0 else "neg"
+            guard = "impact" if kind == "stick" else f"impact_slip_{s}_reverses"
+            enabled = [g for g in m.desc["guards"] if m.family(g) == "impact" and m.desc["guards"][g]["phase"] == "flight"
+                       and np.all(np.asarray(m.f(f"guard_{g}_enabled")(x, p), float).ravel() > 0)]
+            assert enabled == [guard] and modes[-1] == kind
+            got = np.asarray(m.f(f"reset_{guard}")(x, p), float).ravel()
+            assert np.max(np.abs(got - ref)) <= 1e-9 * max(1.0, np.max(np.abs(ref)))
+            found[kind] = found.get(kind, 0) + 1
+    assert found.get("stick", 0) >= 5 and found.get("reverse", 0) >= 5
