@@ -47,7 +47,7 @@ CASES = {
     "duplicate_body": ('name = "body"\nmass = "m2"', 'name = "leg"\nmass = "m2"', "bodies[1].name",
                        ["duplicate body", "leg"]),
     "group_count": ('rho2   = { expr', '#rho2   = { expr', "groups",
-                    ["13 parameters", "10 independent groups", "declares 9"]),   # Table 3.1's 11, mu_wall, touch_check
+                    ["15 parameters", "12 independent groups", "declares 11"]),   # Table 3.1's 11, mu_wall, e_wall, v_bounce, touch_check
     "group_not_dimensionless": ('expr = "l1/d_wall"', 'expr = "l1"', "groups.delta.expr",
                                 ["units", "expected 1"]),
     "group_solves_unknown": ('solves = "l1"', 'solves = "ell"', "groups.delta.solves", ["not a parameter"]),
@@ -116,9 +116,10 @@ def test_unmodified_copy_loads(tmp_path):
     path.write_text(DSAC)
     s = load_spec(path)
     assert [p.name for p in s.parameters][:3] == ["m1", "m2", "l1"]
-    # Eq 3.10's eight, the friction coefficient and the two reading switches (painleve, derived with
-    # the friction modes, and touch_check)
-    assert len(s.groups) == 11 and {"mu_wall", "painleve", "touch_check"} <= {g.name for g in s.groups}
+    # Eq 3.10's eight, the friction coefficient, the restitution and its bounce threshold, and the two
+    # reading switches (painleve, derived with the friction modes, and touch_check)
+    assert len(s.groups) == 13 and {"mu_wall", "e_wall", "v_bounce_hat", "painleve", "touch_check"} <= \
+        {g.name for g in s.groups}
 
 
 # -- CLI error path ---------------------------------------------------------------------
@@ -162,7 +163,7 @@ def test_cli_params_json_is_one_object():
     assert set(obj) == {"model", "parameters", "groups"}
     assert obj["model"] == "dsac"
     assert list(obj["parameters"])[:11] == ["m1", "m2", "l1", "b1", "b2", "I1", "I2", "d_wall", "g", "omega", "A"]
-    assert set(list(obj["parameters"])[11:]) == {"mu_wall", "painleve", "touch_check"}
+    assert set(list(obj["parameters"])[11:]) == {"mu_wall", "e_wall", "v_bounce", "painleve", "touch_check"}
     for v in obj["parameters"].values():
         assert set(v) == {"value", "unit"}
     assert obj["parameters"]["l1"]["unit"] == "m" and obj["parameters"]["l1"]["value"] == 0.075
@@ -172,4 +173,4 @@ def test_cli_params_json_is_one_object():
     assert obj["groups"]["Omega"] == pytest.approx(3.2, rel=1e-12)
     assert obj["parameters"]["g"]["value"] == pytest.approx(3.2 * 15.0 ** 2 * 0.045, rel=1e-12)
     assert set(obj["groups"]) == {"mu", "beta", "gamma", "delta", "Omega", "A", "rho1", "rho2",
-                                  "mu_wall", "painleve", "touch_check"}
+                                  "mu_wall", "e_wall", "v_bounce_hat", "painleve", "touch_check"}
