@@ -222,9 +222,13 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
     g_ctx = []
     for gi, g in enumerate(guards):
         gd = desc["guards"][g]
-        local = [gg for gg in guards if desc["guards"][gg]["phase"] == gd["phase"]].index(g)
+        same_phase = [gg for gg in guards if desc["guards"][gg]["phase"] == gd["phase"]]
+        local = same_phase.index(g)
+        # the first guard of the phase with the same expression (a derived mode's copies of one
+        # surface): its values are this one's, so a step locates the surface once
+        twin = next(k for k, gg in enumerate(same_phase) if desc["guards"][gg]["expr"] == gd["expr"])
         g_ctx.append({"name": g, "NAME": _c_ident(g), "index": gi, "phase": phases.index(gd["phase"]),
-                      "local": local, "direction": int(gd["direction"]),
+                      "local": local, "twin": twin, "direction": int(gd["direction"]),
                       "next": -1 if gd["next"] is None else phases.index(gd["next"]),
                       "outcome": -1 if gd["outcome"] is None else oc(gd["outcome"]),
                       "at_entry": -1 if not gd.get("at_entry") else -2 if gd["at_entry"] == "fire" else -3 if gd["at_entry"] == "leave_first" \

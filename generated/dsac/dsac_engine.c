@@ -286,6 +286,8 @@ typedef struct {
     fn_t jac, reset, reset_jac;
     int family;      /* the spec guard this one copies into a derived contact mode (itself when none) */
     int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
+    int twin;        /* local index of the phase's first guard with the same expression (itself when none):
+                      * a derived mode's copies of one surface share its values, so a step locates it once */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -296,85 +298,85 @@ typedef struct {
 
 static const guard_info GUARDS[DSAC_N_GUARDS] = {
     { 0, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_flight_jac), NULL, NULL, 0, 1 },  /* body_touches_far_wall_in_flight */
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_flight_jac), NULL, NULL, 0, 1, 0 },  /* body_touches_far_wall_in_flight */
     { 1, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_jac), NULL, NULL, 1, 1 },  /* body_touches_far_wall_in_stance */
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_jac), NULL, NULL, 1, 1, 0 },  /* body_touches_far_wall_in_stance */
     { 3, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 2, 1 },  /* body_touches_far_wall_in_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 2, 1, 0 },  /* body_touches_far_wall_in_stance_slip_neg */
     { 2, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 3, 1 },  /* body_touches_far_wall_in_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 3, 1, 0 },  /* body_touches_far_wall_in_stance_slip_pos */
     { 0, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_jac), NULL, NULL, 4, 1 },  /* body_touches_takeoff_wall_in_flight */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_jac), NULL, NULL, 4, 1, 1 },  /* body_touches_takeoff_wall_in_flight */
     { 1, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_jac), NULL, NULL, 5, 1 },  /* body_touches_takeoff_wall_in_stance */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_jac), NULL, NULL, 5, 1, 1 },  /* body_touches_takeoff_wall_in_stance */
     { 3, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 6, 1 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 6, 1, 1 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
     { 2, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 7, 1 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 7, 1, 1 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
     { 0, 2, 1, -1, 5, -1, 0,
-      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 8, 0 },  /* fall_back */
+      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 8, 0, 2 },  /* fall_back */
     { 0, 3, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_jac), NULL, NULL, 9, 1 },  /* hinge_touches_far_wall_in_flight */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_jac), NULL, NULL, 9, 1, 3 },  /* hinge_touches_far_wall_in_flight */
     { 1, 2, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_jac), NULL, NULL, 10, 1 },  /* hinge_touches_far_wall_in_stance */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_jac), NULL, NULL, 10, 1, 2 },  /* hinge_touches_far_wall_in_stance */
     { 3, 2, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 11, 1 },  /* hinge_touches_far_wall_in_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 11, 1, 2 },  /* hinge_touches_far_wall_in_stance_slip_neg */
     { 2, 2, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 12, 1 },  /* hinge_touches_far_wall_in_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 12, 1, 2 },  /* hinge_touches_far_wall_in_stance_slip_pos */
     { 0, 4, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac), NULL, NULL, 13, 1 },  /* hinge_touches_takeoff_wall_in_flight */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac), NULL, NULL, 13, 1, 4 },  /* hinge_touches_takeoff_wall_in_flight */
     { 1, 3, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac), NULL, NULL, 14, 1 },  /* hinge_touches_takeoff_wall_in_stance */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac), NULL, NULL, 14, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance */
     { 3, 3, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 15, 1 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 15, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
     { 2, 3, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 16, 1 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 16, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
     { 0, 5, 1, 1, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 17, 0 },  /* impact */
+      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 17, 0, 5 },  /* impact */
     { 0, 6, 1, -1, 8, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_pulls_jac), NULL, NULL, 18, 0 },  /* impact_pulls */
+      FULL_ONLY(dsac_e_guard_impact_pulls_jac), NULL, NULL, 18, 0, 5 },  /* impact_pulls */
     { 0, 7, 1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_neg_jac), dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 17, 0 },  /* impact_slip_neg */
+      FULL_ONLY(dsac_e_guard_impact_slip_neg_jac), dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 17, 0, 5 },  /* impact_slip_neg */
     { 0, 8, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_pos_jac), dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 17, 0 },  /* impact_slip_pos */
+      FULL_ONLY(dsac_e_guard_impact_slip_pos_jac), dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 17, 0, 5 },  /* impact_slip_pos */
     { 1, 4, 1, 1, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 21, 0 },  /* motor_phase */
+      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 21, 0, 4 },  /* motor_phase */
     { 3, 4, 1, 3, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_neg_jac), dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 21, 0 },  /* motor_phase_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_neg_jac), dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 21, 0, 4 },  /* motor_phase_stance_slip_neg */
     { 2, 4, 1, 2, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_pos_jac), dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 21, 0 },  /* motor_phase_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_pos_jac), dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 21, 0, 4 },  /* motor_phase_stance_slip_pos */
     { 1, 5, 1, 0, -1, 9, 0,
-      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 24, 0 },  /* release */
+      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 24, 0, 5 },  /* release */
     { 3, 5, 1, 0, -1, 9, 0,
-      FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 24, 0 },  /* release_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 24, 0, 5 },  /* release_stance_slip_neg */
     { 2, 5, 1, 0, -1, 9, 0,
-      FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 24, 0 },  /* release_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 24, 0, 5 },  /* release_stance_slip_pos */
     { 1, 6, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_painleve_flight_consistent_jac), dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 24, 1 },  /* stance_painleve_flight_consistent */
+      FULL_ONLY(dsac_e_guard_stance_painleve_flight_consistent_jac), dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 24, 1, 6 },  /* stance_painleve_flight_consistent */
     { 1, 7, 1, 3, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 28, 0 },  /* stance_slip_neg_begins */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 28, 0, 7 },  /* stance_slip_neg_begins */
     { 1, 8, 1, -1, 10, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 29, 0 },  /* stance_slip_neg_painleve */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 29, 0, 7 },  /* stance_slip_neg_painleve */
     { 1, 9, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_leaves_jac), dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 24, 0 },  /* stance_slip_neg_painleve_leaves */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_leaves_jac), dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 24, 0, 7 },  /* stance_slip_neg_painleve_leaves */
     { 3, 6, 1, 2, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 31, 0 },  /* stance_slip_neg_reverses */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 31, 0, 6 },  /* stance_slip_neg_reverses */
     { 3, 7, 1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 32, 0 },  /* stance_slip_neg_sticks */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 32, 0, 6 },  /* stance_slip_neg_sticks */
     { 3, 8, 1, -1, 11, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 33, 0 },  /* stance_slip_neg_stops_inconsistently */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 33, 0, 6 },  /* stance_slip_neg_stops_inconsistently */
     { 1, 10, 1, 2, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 34, 0 },  /* stance_slip_pos_begins */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 34, 0, 10 },  /* stance_slip_pos_begins */
     { 1, 11, 1, -1, 10, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 35, 0 },  /* stance_slip_pos_painleve */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 35, 0, 10 },  /* stance_slip_pos_painleve */
     { 1, 12, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_leaves_jac), dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 24, 0 },  /* stance_slip_pos_painleve_leaves */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_leaves_jac), dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 24, 0, 10 },  /* stance_slip_pos_painleve_leaves */
     { 2, 6, -1, 3, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 37, 0 },  /* stance_slip_pos_reverses */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 37, 0, 6 },  /* stance_slip_pos_reverses */
     { 2, 7, -1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 38, 0 },  /* stance_slip_pos_sticks */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 38, 0, 6 },  /* stance_slip_pos_sticks */
     { 2, 8, -1, -1, 11, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 39, 0 }  /* stance_slip_pos_stops_inconsistently */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 39, 0, 6 }  /* stance_slip_pos_stops_inconsistently */
 };
 
 #ifndef DSAC_RT_ONLY
@@ -577,6 +579,13 @@ static int params_valid(const casadi_real* P, long n_rows) {
     return 1;
 }
 
+/* -DDSAC_GRAZE_CHECK=0 leaves out run_phase's check for a guard that crosses zero and comes
+ * back inside a step (its probe at a phase start and its test of every accepted step): for
+ * measuring what the check costs only (benchmarks/graze_cost.py); such a build misses those events */
+#ifndef DSAC_GRAZE_CHECK
+#define DSAC_GRAZE_CHECK 1
+#endif
+
 /* the crossing test of planner.sim.hybrid._crossed: a guard that starts exactly on zero and
  * moves to the far side has crossed */
 static int crossed(casadi_real a, casadi_real b, int direction) {
@@ -736,6 +745,14 @@ static casadi_real graze_suspect(int direction, casadi_real h, casadi_real g0, c
     casadi_real a = 3 * dg - 2 * R0 - R1, b = R0 + R1 - 2 * dg, roots[2], ends;
     int nr = 0, k, pass;
     if (!(h > 0)) return -1;
+    if (g0 * g1 > 0) {
+        /* c = g0 H00 + g1 H01 + R0 H10 + R1 H11 in Hermite's basis, H00 + H01 = 1 and |H10|, |H11| <=
+         * 4/27: c stays within 4/27 (|R0| + |R1|) of the nearer end value's side, so when that is
+         * below 3/4 of it (0.15 > 4/27 leaves room for rounding) no extremum comes within the
+         * quarter: the common case, decided without the roots */
+        casadi_real m = CLIMB_F(fabs)(g0) < CLIMB_F(fabs)(g1) ? CLIMB_F(fabs)(g0) : CLIMB_F(fabs)(g1);
+        if ((casadi_real)0.75 * m > (casadi_real)0.15 * (CLIMB_F(fabs)(R0) + CLIMB_F(fabs)(R1))) return -1;
+    }
     /* c'(s) = R0 + 2 a s + 3 b s^2 = 0 (the two roots without cancellation) */
     if (b != 0) {
         casadi_real disc = a * a - 3 * b * R0;
@@ -809,10 +826,10 @@ static casadi_real graze_crossing(dsac_workspace* ws, const phase_info* ph, cons
  * (planner.sim.hybrid.starts_across). The others on their surface get the value 0 exactly, so the
  * graze check sees them start on zero. A disarmed or leniently entered guard is left alone. */
 static int starts_across(dsac_workspace* ws, const phase_info* ph, const casadi_real* p, const int* active,
-                         int disarm, const dsac_options* opt) {
+                         int disarm) {
     casadi_real eps = sizeof(casadi_real) < sizeof(double) ? (casadi_real)1.1920929e-07 : (casadi_real)2.220446049250313e-16;
     casadi_real ts_tmax[2], delta, r0[DSAC_NG_MAX];
-    int i, q, probed = 0;
+    int i, q, s, probed = 0;
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
         casadi_real dgs = 0, xs = 0, fs = 0;
@@ -831,12 +848,22 @@ static int starts_across(dsac_workspace* ws, const phase_info* ph, const casadi_
         r0[i] = ws->r[i];
         ws->r[i] = 0;
         if (!probed) {
-            /* the rates after a step of 1e-9 of the time scale (1e-3 in float) from the start, on
-             * the genuine flow; the rates' rounding stays well below their change there */
+            /* the rates after 1e-9 of the time scale (1e-3 in float) from the start, after a
+             * classical Runge-Kutta step (its error delta^5 against a change of at least delta^2
+             * d3g/dt3 / 2 where the acceleration starts at zero as at a release with the normal
+             * force at zero): 4 right-hand sides where a DOP853 step took 12; the rates' rounding
+             * stays well below that change */
             call1(ws, ph->times, p, NULL, ts_tmax, NULL);
             delta = ts_tmax[0] * (sizeof(casadi_real) < sizeof(double) ? (casadi_real)1e-3 : (casadi_real)1e-9);
-            rk_step(ws, ph, ws->y, delta, ws->ynew, opt, 0);
-            call3(ws, ph->rates, ws->ynew, ws->k[12], p, ws->rtmp);
+            for (s = 1; s < 4; s++) {
+                casadi_real c = s == 3 ? delta : (casadi_real)0.5 * delta;
+                for (q = 0; q < ph->nxa; q++) ws->ytmp[q] = ws->y[q] + c * ws->k[s - 1][q];
+                rhs(ws, ph, ws->ytmp, ws->k[s]);
+            }
+            for (q = 0; q < ph->nxa; q++)
+                ws->ynew[q] = ws->y[q] + delta / 6 * (ws->k[0][q] + 2 * (ws->k[1][q] + ws->k[2][q]) + ws->k[3][q]);
+            rhs(ws, ph, ws->ynew, ws->ftmp);
+            call3(ws, ph->rates, ws->ynew, ws->ftmp, p, ws->rtmp);
             probed = 1;
         }
         /* the change of the rate, not the rate: the start's own rate is rounding */
@@ -856,17 +883,55 @@ static int enabled_at(dsac_workspace* ws, const phase_info* ph, const casadi_rea
     return ws->gtmp[li] > 0;
 }
 
+
 #ifndef DSAC_RT_ONLY
-/* whether a step with crossings has one of a guard that may fire there (the full engine's
- * adaptive steps; the real-time stepper checks each located crossing) */
-static int enabled_crossing(dsac_workspace* ws, const phase_info* ph, const casadi_real* p, const int* active,
-                            casadi_real h) {
+/* what one accepted step of run_phase has worked out on its dense output, so that no step prepares
+ * it twice, locates one surface twice (a derived mode's copies of a guard) or evaluates the
+ * enabling conditions twice at one point */
+typedef struct {
+    int dense_ready;
+    casadi_real theta[DSAC_NG_MAX];  /* the located crossing of each guard, -1 not yet */
+    casadi_real en_theta;                 /* where en holds the enabling conditions, -1 nowhere */
+    casadi_real en[DSAC_NG_MAX];
+} step_cache;
+
+static void step_dense(step_cache* sc, dsac_workspace* ws, const phase_info* ph, casadi_real h) {
+    if (!sc->dense_ready) dense_prepare(ws, ph, ws->y, ws->ynew, h);
+    sc->dense_ready = 1;
+}
+
+/* theta of the crossing of local guard li in the step (its twin's when located) */
+static casadi_real step_locate(step_cache* sc, dsac_workspace* ws, const phase_info* ph, const casadi_real* p,
+                               int li, casadi_real h) {
+    int tw = GUARDS[ph->guard_ids[li]].twin;
+    if (sc->theta[li] >= 0) return sc->theta[li];
+    if (sc->theta[tw] >= 0) return sc->theta[li] = sc->theta[tw];
+    step_dense(sc, ws, ph, h);
+    return sc->theta[li] = sc->theta[tw] = locate(ws, ph, ws->y, p, li, ws->g[li], ws->gnew[li], 1, 60);
+}
+
+static int step_enabled(step_cache* sc, dsac_workspace* ws, const phase_info* ph, const casadi_real* p, int li,
+                        casadi_real theta) {
     int i;
     if (ph->enabled == NULL) return 1;
-    dense_prepare(ws, ph, ws->y, ws->ynew, h);
+    if (sc->en_theta != theta) {
+        dense_eval(ws, ph->nxa, ws->y, theta, ws->ytmp);
+        call1(ws, ph->enabled, ws->ytmp, p, ws->gtmp, NULL);
+        for (i = 0; i < ph->ng; i++) sc->en[i] = ws->gtmp[i];
+        sc->en_theta = theta;
+    }
+    return sc->en[li] > 0;
+}
+
+/* whether a step with crossings has one of a guard that may fire there (the full engine's
+ * adaptive steps; the real-time stepper checks each located crossing) */
+static int enabled_crossing(step_cache* sc, dsac_workspace* ws, const phase_info* ph, const casadi_real* p,
+                            const int* active, casadi_real h) {
+    int i;
+    if (ph->enabled == NULL) return 1;
     for (i = 0; i < ph->ng; i++)
         if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)
-            && enabled_at(ws, ph, ws->y, p, i, locate(ws, ph, ws->y, p, i, ws->g[i], ws->gnew[i], 1, 60)))
+            && step_enabled(sc, ws, ph, p, i, step_locate(sc, ws, ph, p, i, h)))
             return 1;
     return 0;
 }
@@ -1016,9 +1081,9 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
         return r;
     }
     for (i = 0; i < ph->ng; i++) n_active += active[i] != 0;
-    if (n_active > 0) {
+    if (DSAC_GRAZE_CHECK && n_active > 0) {
         call3(ws, ph->rates, ws->y, ws->k[0], p, ws->r);
-        i = starts_across(ws, ph, p, active, disarm, opt);
+        i = starts_across(ws, ph, p, active, disarm);
         if (i >= 0) {
             /* crossed at the start: the event is the phase's first state */
             const guard_info* G = &GUARDS[ph->guard_ids[i]];
@@ -1034,6 +1099,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
         casadi_real err, best = -1;
         int hit = -1, fric = 0, grazed = 0, which = -1;
         casadi_real graze_at[DSAC_NG_MAX], graze_g[DSAC_NG_MAX];
+        step_cache sc;
 
         if (steps >= opt->max_steps) {
             /* bounded work whatever the parameters (hybrid.py: MAX_STEPS_PER_PHASE); compared
@@ -1059,15 +1125,19 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
             }
             continue;
         }
-        for (i = 0; i < ph->ng; i++)
+        sc.dense_ready = 0;
+        sc.en_theta = -1;
+        for (i = 0; i < ph->ng; i++) {
+            sc.theta[i] = -1;
             if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = i;
-        if (hit >= 0 && !enabled_crossing(ws, ph, p, active, h)) hit = -1;
+        }
+        if (hit >= 0 && !enabled_crossing(&sc, ws, ph, p, active, h)) hit = -1;
         for (i = 0; i < ph->ng; i++) graze_at[i] = -1;
-        if (n_active > 0) {
+        if (DSAC_GRAZE_CHECK && n_active > 0) {
             /* no event missed inside a step: a guard on its pre-crossing side at both ends whose
              * rates say it may have crossed zero and come back has its extremum checked on the
-             * dense output (as hybrid.py's graze_suspect and _graze_crossing) */
-            int dense_ready = 0;
+             * dense output (as hybrid.py's graze_suspect and _graze_crossing); a twin's is its
+             * twin's */
             call3(ws, ph->rates, ws->ynew, ws->k[12], p, ws->rnew);
             for (i = 0; i < ph->ng; i++) {
                 const guard_info* G = &GUARDS[ph->guard_ids[i]];
@@ -1075,22 +1145,24 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
                 if (!active[i] || crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
                 th = graze_suspect(G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
                 if (th < 0) continue;
-                if (!dense_ready) {
-                    dense_prepare(ws, ph, ws->y, ws->ynew, h);
-                    dense_ready = 1;
+                if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction) {
+                    graze_at[i] = graze_at[G->twin];
+                    graze_g[i] = graze_g[G->twin];
+                } else {
+                    step_dense(&sc, ws, ph, h);
+                    graze_at[i] = graze_crossing(ws, ph, p, i, th, G->direction, ws->g[i], ws->r[i], &graze_g[i]);
                 }
-                graze_at[i] = graze_crossing(ws, ph, p, i, th, G->direction, ws->g[i], ws->r[i], &graze_g[i]);
                 if (graze_at[i] >= 0) grazed = 1;
             }
         }
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
             fric = 1;
         if (hit >= 0 || grazed || fric) {
-            dense_prepare(ws, ph, ws->y, ws->ynew, h);
+            step_dense(&sc, ws, ph, h);
             for (i = 0; i < ph->ng; i++) {
                 if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) {
-                    casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], ws->gnew[i], 1, 60);
-                    if (!enabled_at(ws, ph, ws->y, p, i, th)) continue;
+                    casadi_real th = step_locate(&sc, ws, ph, p, i, h);
+                    if (!step_enabled(&sc, ws, ph, p, i, th)) continue;
                     if (best < 0 || th < best) {
                         best = th;
                         which = i;
@@ -1101,7 +1173,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
                 if (active[i] && graze_at[i] >= 0) {
                     /* crossed before the extremum inside the step */
                     casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], graze_g[i], graze_at[i], 60);
-                    if (!enabled_at(ws, ph, ws->y, p, i, th)) continue;
+                    if (!step_enabled(&sc, ws, ph, p, i, th)) continue;
                     if (best < 0 || th < best) {
                         best = th;
                         which = i;

@@ -266,6 +266,8 @@ typedef struct {
     fn_t jac, reset, reset_jac;
     int family;      /* the spec guard this one copies into a derived contact mode (itself when none) */
     int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
+    int twin;        /* local index of the phase's first guard with the same expression (itself when none):
+                      * a derived mode's copies of one surface share its values, so a step locates it once */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -276,11 +278,11 @@ typedef struct {
 
 static const guard_info GUARDS[RIMLESS_WHEEL_N_GUARDS] = {
     { 0, 0, 1, -1, 2, -1, 0,
-      FULL_ONLY(rimless_wheel_e_guard_lift_off_jac), NULL, NULL, 0, 0 },  /* lift_off */
+      FULL_ONLY(rimless_wheel_e_guard_lift_off_jac), NULL, NULL, 0, 0, 0 },  /* lift_off */
     { 0, 1, -1, 0, -1, -1, 1,
-      FULL_ONLY(rimless_wheel_e_guard_next_spoke_jac), rimless_wheel_e_reset_next_spoke, FULL_ONLY(rimless_wheel_e_reset_next_spoke_jac), 1, 0 },  /* next_spoke */
+      FULL_ONLY(rimless_wheel_e_guard_next_spoke_jac), rimless_wheel_e_reset_next_spoke, FULL_ONLY(rimless_wheel_e_reset_next_spoke_jac), 1, 0, 1 },  /* next_spoke */
     { 0, 2, -1, -1, 3, 3, 0,
-      FULL_ONLY(rimless_wheel_e_guard_rolled_back_jac), NULL, NULL, 2, 0 }  /* rolled_back */
+      FULL_ONLY(rimless_wheel_e_guard_rolled_back_jac), NULL, NULL, 2, 0, 2 }  /* rolled_back */
 };
 
 #ifndef RIMLESS_WHEEL_RT_ONLY
@@ -414,6 +416,13 @@ static int params_valid(const casadi_real* P, long n_rows) {
         }
     return 1;
 }
+
+/* -DRIMLESS_WHEEL_GRAZE_CHECK=0 leaves out run_phase's check for a guard that crosses zero and comes
+ * back inside a step (its probe at a phase start and its test of every accepted step): for
+ * measuring what the check costs only (benchmarks/graze_cost.py); such a build misses those events */
+#ifndef RIMLESS_WHEEL_GRAZE_CHECK
+#define RIMLESS_WHEEL_GRAZE_CHECK 1
+#endif
 
 /* the crossing test of planner.sim.hybrid._crossed: a guard that starts exactly on zero and
  * moves to the far side has crossed */
@@ -574,6 +583,14 @@ static casadi_real graze_suspect(int direction, casadi_real h, casadi_real g0, c
     casadi_real a = 3 * dg - 2 * R0 - R1, b = R0 + R1 - 2 * dg, roots[2], ends;
     int nr = 0, k, pass;
     if (!(h > 0)) return -1;
+    if (g0 * g1 > 0) {
+        /* c = g0 H00 + g1 H01 + R0 H10 + R1 H11 in Hermite's basis, H00 + H01 = 1 and |H10|, |H11| <=
+         * 4/27: c stays within 4/27 (|R0| + |R1|) of the nearer end value's side, so when that is
+         * below 3/4 of it (0.15 > 4/27 leaves room for rounding) no extremum comes within the
+         * quarter: the common case, decided without the roots */
+        casadi_real m = CLIMB_F(fabs)(g0) < CLIMB_F(fabs)(g1) ? CLIMB_F(fabs)(g0) : CLIMB_F(fabs)(g1);
+        if ((casadi_real)0.75 * m > (casadi_real)0.15 * (CLIMB_F(fabs)(R0) + CLIMB_F(fabs)(R1))) return -1;
+    }
     /* c'(s) = R0 + 2 a s + 3 b s^2 = 0 (the two roots without cancellation) */
     if (b != 0) {
         casadi_real disc = a * a - 3 * b * R0;
@@ -647,10 +664,10 @@ static casadi_real graze_crossing(rimless_wheel_workspace* ws, const phase_info*
  * (planner.sim.hybrid.starts_across). The others on their surface get the value 0 exactly, so the
  * graze check sees them start on zero. A disarmed or leniently entered guard is left alone. */
 static int starts_across(rimless_wheel_workspace* ws, const phase_info* ph, const casadi_real* p, const int* active,
-                         int disarm, const rimless_wheel_options* opt) {
+                         int disarm) {
     casadi_real eps = sizeof(casadi_real) < sizeof(double) ? (casadi_real)1.1920929e-07 : (casadi_real)2.220446049250313e-16;
     casadi_real ts_tmax[2], delta, r0[RIMLESS_WHEEL_NG_MAX];
-    int i, q, probed = 0;
+    int i, q, s, probed = 0;
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
         casadi_real dgs = 0, xs = 0, fs = 0;
@@ -669,18 +686,55 @@ static int starts_across(rimless_wheel_workspace* ws, const phase_info* ph, cons
         r0[i] = ws->r[i];
         ws->r[i] = 0;
         if (!probed) {
-            /* the rates after a step of 1e-9 of the time scale (1e-3 in float) from the start, on
-             * the genuine flow; the rates' rounding stays well below their change there */
+            /* the rates after 1e-9 of the time scale (1e-3 in float) from the start, after a
+             * classical Runge-Kutta step (its error delta^5 against a change of at least delta^2
+             * d3g/dt3 / 2 where the acceleration starts at zero as at a release with the normal
+             * force at zero): 4 right-hand sides where a DOP853 step took 12; the rates' rounding
+             * stays well below that change */
             call1(ws, ph->times, p, NULL, ts_tmax, NULL);
             delta = ts_tmax[0] * (sizeof(casadi_real) < sizeof(double) ? (casadi_real)1e-3 : (casadi_real)1e-9);
-            rk_step(ws, ph, ws->y, delta, ws->ynew, opt, 0);
-            call3(ws, ph->rates, ws->ynew, ws->k[12], p, ws->rtmp);
+            for (s = 1; s < 4; s++) {
+                casadi_real c = s == 3 ? delta : (casadi_real)0.5 * delta;
+                for (q = 0; q < ph->nxa; q++) ws->ytmp[q] = ws->y[q] + c * ws->k[s - 1][q];
+                rhs(ws, ph, ws->ytmp, ws->k[s]);
+            }
+            for (q = 0; q < ph->nxa; q++)
+                ws->ynew[q] = ws->y[q] + delta / 6 * (ws->k[0][q] + 2 * (ws->k[1][q] + ws->k[2][q]) + ws->k[3][q]);
+            rhs(ws, ph, ws->ynew, ws->ftmp);
+            call3(ws, ph->rates, ws->ynew, ws->ftmp, p, ws->rtmp);
             probed = 1;
         }
         /* the change of the rate, not the rate: the start's own rate is rounding */
         if (G->direction * (ws->rtmp[i] - r0[i]) > 0) return i;
     }
     return -1;
+}
+#endif
+
+#ifndef RIMLESS_WHEEL_RT_ONLY
+/* what one accepted step of run_phase has worked out on its dense output, so that no step prepares
+ * it twice, locates one surface twice (a derived mode's copies of a guard) or evaluates the
+ * enabling conditions twice at one point */
+typedef struct {
+    int dense_ready;
+    casadi_real theta[RIMLESS_WHEEL_NG_MAX];  /* the located crossing of each guard, -1 not yet */
+    casadi_real en_theta;                 /* where en holds the enabling conditions, -1 nowhere */
+    casadi_real en[RIMLESS_WHEEL_NG_MAX];
+} step_cache;
+
+static void step_dense(step_cache* sc, rimless_wheel_workspace* ws, const phase_info* ph, casadi_real h) {
+    if (!sc->dense_ready) dense_prepare(ws, ph, ws->y, ws->ynew, h);
+    sc->dense_ready = 1;
+}
+
+/* theta of the crossing of local guard li in the step (its twin's when located) */
+static casadi_real step_locate(step_cache* sc, rimless_wheel_workspace* ws, const phase_info* ph, const casadi_real* p,
+                               int li, casadi_real h) {
+    int tw = GUARDS[ph->guard_ids[li]].twin;
+    if (sc->theta[li] >= 0) return sc->theta[li];
+    if (sc->theta[tw] >= 0) return sc->theta[li] = sc->theta[tw];
+    step_dense(sc, ws, ph, h);
+    return sc->theta[li] = sc->theta[tw] = locate(ws, ph, ws->y, p, li, ws->g[li], ws->gnew[li], 1, 60);
 }
 #endif
 
@@ -814,9 +868,9 @@ static phase_end run_phase(rimless_wheel_workspace* ws, const rimless_wheel_opti
         return r;
     }
     for (i = 0; i < ph->ng; i++) n_active += active[i] != 0;
-    if (n_active > 0) {
+    if (RIMLESS_WHEEL_GRAZE_CHECK && n_active > 0) {
         call3(ws, ph->rates, ws->y, ws->k[0], p, ws->r);
-        i = starts_across(ws, ph, p, active, disarm, opt);
+        i = starts_across(ws, ph, p, active, disarm);
         if (i >= 0) {
             /* crossed at the start: the event is the phase's first state */
             const guard_info* G = &GUARDS[ph->guard_ids[i]];
@@ -832,6 +886,7 @@ static phase_end run_phase(rimless_wheel_workspace* ws, const rimless_wheel_opti
         casadi_real err, best = -1;
         int hit = -1, fric = 0, grazed = 0, which = -1;
         casadi_real graze_at[RIMLESS_WHEEL_NG_MAX], graze_g[RIMLESS_WHEEL_NG_MAX];
+        step_cache sc;
 
         if (steps >= opt->max_steps) {
             /* bounded work whatever the parameters (hybrid.py: MAX_STEPS_PER_PHASE); compared
@@ -857,14 +912,18 @@ static phase_end run_phase(rimless_wheel_workspace* ws, const rimless_wheel_opti
             }
             continue;
         }
-        for (i = 0; i < ph->ng; i++)
+        sc.dense_ready = 0;
+        sc.en_theta = -1;
+        for (i = 0; i < ph->ng; i++) {
+            sc.theta[i] = -1;
             if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = i;
+        }
         for (i = 0; i < ph->ng; i++) graze_at[i] = -1;
-        if (n_active > 0) {
+        if (RIMLESS_WHEEL_GRAZE_CHECK && n_active > 0) {
             /* no event missed inside a step: a guard on its pre-crossing side at both ends whose
              * rates say it may have crossed zero and come back has its extremum checked on the
-             * dense output (as hybrid.py's graze_suspect and _graze_crossing) */
-            int dense_ready = 0;
+             * dense output (as hybrid.py's graze_suspect and _graze_crossing); a twin's is its
+             * twin's */
             call3(ws, ph->rates, ws->ynew, ws->k[12], p, ws->rnew);
             for (i = 0; i < ph->ng; i++) {
                 const guard_info* G = &GUARDS[ph->guard_ids[i]];
@@ -872,21 +931,23 @@ static phase_end run_phase(rimless_wheel_workspace* ws, const rimless_wheel_opti
                 if (!active[i] || crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
                 th = graze_suspect(G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
                 if (th < 0) continue;
-                if (!dense_ready) {
-                    dense_prepare(ws, ph, ws->y, ws->ynew, h);
-                    dense_ready = 1;
+                if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction) {
+                    graze_at[i] = graze_at[G->twin];
+                    graze_g[i] = graze_g[G->twin];
+                } else {
+                    step_dense(&sc, ws, ph, h);
+                    graze_at[i] = graze_crossing(ws, ph, p, i, th, G->direction, ws->g[i], ws->r[i], &graze_g[i]);
                 }
-                graze_at[i] = graze_crossing(ws, ph, p, i, th, G->direction, ws->g[i], ws->r[i], &graze_g[i]);
                 if (graze_at[i] >= 0) grazed = 1;
             }
         }
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
             fric = 1;
         if (hit >= 0 || grazed || fric) {
-            dense_prepare(ws, ph, ws->y, ws->ynew, h);
+            step_dense(&sc, ws, ph, h);
             for (i = 0; i < ph->ng; i++) {
                 if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) {
-                    casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], ws->gnew[i], 1, 60);
+                    casadi_real th = step_locate(&sc, ws, ph, p, i, h);
                     if (best < 0 || th < best) {
                         best = th;
                         which = i;
