@@ -787,19 +787,24 @@ static casadi_real graze_suspect(int direction, casadi_real h, casadi_real g0, c
 /* theta in (0, 1) on the dense output of the accepted step where local guard li, suspected at
  * theta0 by graze_suspect, is past zero before its extremum in the step, with the guard value there
  * in *g_out; -1 when the guard stays on its side (planner.sim.hybrid._graze_crossing: the extremum,
- * dg/dt = 0, by bisection on the rate bracketed by the step's ends, starting at theta0) */
+ * dg/dt = 0, by bisection on the rate bracketed by the step's ends, starting at theta0). A guard
+ * that starts on its surface at rest (g_a = r_a = 0: starts_across found it turning to its
+ * pre-crossing side) brackets with the sign of that side (a zero rate brackets nothing, and the
+ * bisection would walk to the start) and crosses only past `noise`, what the step's own error
+ * makes of the guard (near the start the dense output reads it within that of zero, either side:
+ * the DSAC's tip released at rest from the wall read +7.6e-7 m in float, at atol 1e-6) */
 static casadi_real graze_crossing(dsac_workspace* ws, const phase_info* ph, const casadi_real* p, int li,
                                   casadi_real theta0, int direction, casadi_real g_a, casadi_real r_a,
-                                  casadi_real* g_out) {
+                                  casadi_real noise, casadi_real* g_out) {
     casadi_real side = direction != 0 ? -sign_of((casadi_real)direction) : sign_of(g_a);
-    casadi_real lo = 0, hi = 1, r_lo = r_a, th = theta0;
-    int it;
+    int at_rest = g_a == 0 && r_a == 0, it;
+    casadi_real lo = 0, hi = 1, r_lo = at_rest ? side : r_a, th = theta0;
     for (it = 0; it < 40; it++) {
         casadi_real gv, dg;
         dense_eval(ws, ph->nxa, ws->y, th, ws->ytmp);
         call1(ws, ph->guards, ws->ytmp, p, ws->gtmp, NULL);
         gv = ws->gtmp[li];
-        if (side * gv <= 0) {
+        if (at_rest ? side * gv < -noise : side * gv <= 0) {
             /* crossed: the extremum is beyond, the crossing before th */
             *g_out = gv;
             return th;
@@ -1149,8 +1154,21 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
                     graze_at[i] = graze_at[G->twin];
                     graze_g[i] = graze_g[G->twin];
                 } else {
+                    casadi_real noise = 0;
+                    if (ws->g[i] == 0 && ws->r[i] == 0) {
+                        /* on its surface at rest at the start: the guard's error in this step, its
+                         * gradient times the tolerance of the state */
+                        casadi_real dgs = 0, xs = 0;
+                        int q;
+                        call1(ws, G->jac, ws->y, p, ws->dg, NULL);
+                        for (q = 0; q < ph->nx; q++) {
+                            dgs += CLIMB_F(fabs)(ws->dg[q]);
+                            if (CLIMB_F(fabs)(ws->y[q]) > xs) xs = CLIMB_F(fabs)(ws->y[q]);
+                        }
+                        noise = dgs * (opt->atol + opt->rtol * xs);
+                    }
                     step_dense(&sc, ws, ph, h);
-                    graze_at[i] = graze_crossing(ws, ph, p, i, th, G->direction, ws->g[i], ws->r[i], &graze_g[i]);
+                    graze_at[i] = graze_crossing(ws, ph, p, i, th, G->direction, ws->g[i], ws->r[i], noise, &graze_g[i]);
                 }
                 if (graze_at[i] >= 0) grazed = 1;
             }

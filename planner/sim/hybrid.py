@@ -324,16 +324,21 @@ class Simulator:
         """(duration of the extremum, guard value there) when guard i, on its pre-crossing side
         at both ends of the step [a, b] of the flow from xc, crosses zero before its extremum in
         the step; None when the true guard stays on its side. The extremum (dg/dt = 0) is found
-        by a safeguarded secant on the rate, bracketed by the step's ends, starting at s0."""
+        by a safeguarded secant on the rate, bracketed by the step's ends, starting at s0. A guard
+        that starts on its surface at rest (g_a = r_a = 0: _starts_across found it turning to its
+        pre-crossing side) brackets with the sign of that side (a zero rate brackets nothing: the
+        bisection would walk to the start, where the guard reads 0) and crosses only strictly past
+        zero (as the compiled engine's graze_crossing)."""
         event = flow.event_functions[i]
         side = -float(np.sign(direction)) if direction else float(np.sign(g_a))
-        lo, hi, r_lo = a, b, r_a
+        at_rest = g_a == 0.0 and r_a == 0.0
+        lo, hi, r_lo = a, b, (side if at_rest else r_a)
         d = min(max(s0, a), b)
         g = None
         for _ in range(40):
             _xe, gv, dg = event(xc, p, d)
             g, dg = float(gv), float(dg)
-            if side * g <= 0.0:
+            if side * g < 0.0 or (side * g == 0.0 and not at_rest):
                 break                    # crossed: the extremum is beyond, the crossing before d
             if dg == 0.0 or hi - lo <= 1e-14 * max(1.0, abs(b)):
                 break
@@ -342,7 +347,7 @@ class Simulator:
             else:
                 hi = d
             d = 0.5 * (lo + hi)
-        if g is None or side * g > 0.0:
+        if g is None or side * g > 0.0 or (side * g == 0.0 and at_rest):
             return None
         return d, g
 
