@@ -699,6 +699,30 @@ static int mass_positive_definite(dtar_workspace* ws, const phase_info* ph, cons
     for (i = 0; i < n; i++)
         for (j = 0; j < i; j++)
             if (CLIMB_F(fabs)(A[j * n + i] - A[i * n + j]) > (casadi_real)1e-9 * scale) return 0;
+    {
+        /* the common case without the eigenvalues: a Cholesky factorisation of A - s I with
+         * s = 2e-12 trace(A) succeeds only when lambda_min > s >= 2e-12 lambda_max, which the rule
+         * accepts (twice its bound: room for the factorisation's rounding); else the rotations decide */
+        casadi_real L[1], tr = 0, s;
+        int ok = 1;
+        for (i = 0; i < n; i++) tr += A[i * n + i];
+        s = (casadi_real)2e-12 * tr;
+        for (j = 0; j < n && ok && tr > 0; j++)
+            for (i = j; i < n; i++) {
+                casadi_real v = A[j * n + i] - (i == j ? s : 0);
+                for (k = 0; k < j; k++) v -= L[k * n + i] * L[k * n + j];
+                if (i == j) {
+                    if (!(v > 0)) {
+                        ok = 0;
+                        break;
+                    }
+                    L[j * n + j] = CLIMB_F(sqrt)(v);
+                } else {
+                    L[j * n + i] = v / L[j * n + j];
+                }
+            }
+        if (ok && tr > 0) return 1;
+    }
     for (sweep = 0; sweep < 60; sweep++) {
         casadi_real off = 0, diag = 0;
         for (i = 0; i < n; i++)
