@@ -292,6 +292,8 @@ typedef struct {
     fn_t jac, reset, reset_jac;
     int family;      /* the spec guard this one copies into a derived contact mode (itself when none) */
     int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
+    int twin;        /* local index of the phase's first guard with the same expression (itself when none):
+                      * a derived mode's copies of one surface share its values, so a step locates it once */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -302,143 +304,143 @@ typedef struct {
 
 static const guard_info GUARDS[DSAC_N_GUARDS] = {
     { 0, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_flight_jac), NULL, NULL, 0, 1 },  /* body_touches_far_wall_in_flight */
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_flight_jac), NULL, NULL, 0, 1, 0 },  /* body_touches_far_wall_in_flight */
     { 4, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac), NULL, NULL, 1, 1 },  /* body_touches_far_wall_in_flight_bounced */
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac), NULL, NULL, 1, 1, 0 },  /* body_touches_far_wall_in_flight_bounced */
     { 1, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_jac), NULL, NULL, 2, 1 },  /* body_touches_far_wall_in_stance */
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_jac), NULL, NULL, 2, 1, 0 },  /* body_touches_far_wall_in_stance */
     { 3, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 3, 1 },  /* body_touches_far_wall_in_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 3, 1, 0 },  /* body_touches_far_wall_in_stance_slip_neg */
     { 2, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 4, 1 },  /* body_touches_far_wall_in_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 4, 1, 0 },  /* body_touches_far_wall_in_stance_slip_pos */
     { 0, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_jac), NULL, NULL, 5, 1 },  /* body_touches_takeoff_wall_in_flight */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_jac), NULL, NULL, 5, 1, 1 },  /* body_touches_takeoff_wall_in_flight */
     { 4, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac), NULL, NULL, 6, 1 },  /* body_touches_takeoff_wall_in_flight_bounced */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac), NULL, NULL, 6, 1, 1 },  /* body_touches_takeoff_wall_in_flight_bounced */
     { 1, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_jac), NULL, NULL, 7, 1 },  /* body_touches_takeoff_wall_in_stance */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_jac), NULL, NULL, 7, 1, 1 },  /* body_touches_takeoff_wall_in_stance */
     { 3, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 8, 1 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 8, 1, 1 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
     { 2, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 9, 1 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 9, 1, 1 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
     { 0, 2, 1, -1, 5, -1, 0,
-      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 10, 0 },  /* fall_back */
+      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 10, 0, 2 },  /* fall_back */
     { 4, 2, 1, -1, 5, -1, 0,
-      FULL_ONLY(dsac_e_guard_fall_back_flight_bounced_jac), NULL, NULL, 10, 0 },  /* fall_back_flight_bounced */
+      FULL_ONLY(dsac_e_guard_fall_back_flight_bounced_jac), NULL, NULL, 10, 0, 2 },  /* fall_back_flight_bounced */
     { 0, 3, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_jac), NULL, NULL, 12, 1 },  /* hinge_touches_far_wall_in_flight */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_jac), NULL, NULL, 12, 1, 3 },  /* hinge_touches_far_wall_in_flight */
     { 4, 3, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac), NULL, NULL, 13, 1 },  /* hinge_touches_far_wall_in_flight_bounced */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac), NULL, NULL, 13, 1, 3 },  /* hinge_touches_far_wall_in_flight_bounced */
     { 1, 2, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_jac), NULL, NULL, 14, 1 },  /* hinge_touches_far_wall_in_stance */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_jac), NULL, NULL, 14, 1, 2 },  /* hinge_touches_far_wall_in_stance */
     { 3, 2, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 15, 1 },  /* hinge_touches_far_wall_in_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 15, 1, 2 },  /* hinge_touches_far_wall_in_stance_slip_neg */
     { 2, 2, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 16, 1 },  /* hinge_touches_far_wall_in_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 16, 1, 2 },  /* hinge_touches_far_wall_in_stance_slip_pos */
     { 0, 4, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac), NULL, NULL, 17, 1 },  /* hinge_touches_takeoff_wall_in_flight */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac), NULL, NULL, 17, 1, 4 },  /* hinge_touches_takeoff_wall_in_flight */
     { 4, 4, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac), NULL, NULL, 18, 1 },  /* hinge_touches_takeoff_wall_in_flight_bounced */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac), NULL, NULL, 18, 1, 4 },  /* hinge_touches_takeoff_wall_in_flight_bounced */
     { 1, 3, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac), NULL, NULL, 19, 1 },  /* hinge_touches_takeoff_wall_in_stance */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac), NULL, NULL, 19, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance */
     { 3, 3, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 20, 1 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 20, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
     { 2, 3, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 21, 1 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 21, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
     { 0, 5, 1, 1, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 22, 0 },  /* impact */
+      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 22, 0, 5 },  /* impact */
     { 0, 6, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_neg_jac), dsac_e_reset_impact_bounces_reverse_c_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_jac), 22, 0 },  /* impact_bounces_reverse_c_neg */
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_neg_jac), dsac_e_reset_impact_bounces_reverse_c_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_neg */
     { 4, 5, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac), 22, 0 },  /* impact_bounces_reverse_c_neg_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_neg_flight_bounced */
     { 0, 7, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_pos_jac), dsac_e_reset_impact_bounces_reverse_c_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_jac), 22, 0 },  /* impact_bounces_reverse_c_pos */
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_pos_jac), dsac_e_reset_impact_bounces_reverse_c_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_pos */
     { 4, 6, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac), 22, 0 },  /* impact_bounces_reverse_c_pos_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_pos_flight_bounced */
     { 0, 8, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_neg_jac), dsac_e_reset_impact_bounces_reverse_r_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_jac), 22, 0 },  /* impact_bounces_reverse_r_neg */
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_neg_jac), dsac_e_reset_impact_bounces_reverse_r_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_neg */
     { 4, 7, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac), 22, 0 },  /* impact_bounces_reverse_r_neg_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_neg_flight_bounced */
     { 0, 9, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_pos_jac), dsac_e_reset_impact_bounces_reverse_r_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_jac), 22, 0 },  /* impact_bounces_reverse_r_pos */
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_pos_jac), dsac_e_reset_impact_bounces_reverse_r_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_pos */
     { 4, 8, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac), 22, 0 },  /* impact_bounces_reverse_r_pos_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_pos_flight_bounced */
     { 0, 10, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_slide_neg_jac), dsac_e_reset_impact_bounces_slide_neg, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_jac), 22, 0 },  /* impact_bounces_slide_neg */
+      FULL_ONLY(dsac_e_guard_impact_bounces_slide_neg_jac), dsac_e_reset_impact_bounces_slide_neg, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_jac), 22, 0, 5 },  /* impact_bounces_slide_neg */
     { 4, 9, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac), dsac_e_reset_impact_bounces_slide_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac), 22, 0 },  /* impact_bounces_slide_neg_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac), dsac_e_reset_impact_bounces_slide_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_slide_neg_flight_bounced */
     { 0, 11, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_slide_pos_jac), dsac_e_reset_impact_bounces_slide_pos, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_jac), 22, 0 },  /* impact_bounces_slide_pos */
+      FULL_ONLY(dsac_e_guard_impact_bounces_slide_pos_jac), dsac_e_reset_impact_bounces_slide_pos, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_jac), 22, 0, 5 },  /* impact_bounces_slide_pos */
     { 4, 10, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac), dsac_e_reset_impact_bounces_slide_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac), 22, 0 },  /* impact_bounces_slide_pos_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac), dsac_e_reset_impact_bounces_slide_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_slide_pos_flight_bounced */
     { 0, 12, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_stick_c_jac), dsac_e_reset_impact_bounces_stick_c, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_jac), 22, 0 },  /* impact_bounces_stick_c */
+      FULL_ONLY(dsac_e_guard_impact_bounces_stick_c_jac), dsac_e_reset_impact_bounces_stick_c, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_jac), 22, 0, 5 },  /* impact_bounces_stick_c */
     { 4, 11, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac), dsac_e_reset_impact_bounces_stick_c_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac), 22, 0 },  /* impact_bounces_stick_c_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac), dsac_e_reset_impact_bounces_stick_c_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_stick_c_flight_bounced */
     { 0, 13, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_stick_r_jac), dsac_e_reset_impact_bounces_stick_r, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_jac), 22, 0 },  /* impact_bounces_stick_r */
+      FULL_ONLY(dsac_e_guard_impact_bounces_stick_r_jac), dsac_e_reset_impact_bounces_stick_r, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_jac), 22, 0, 5 },  /* impact_bounces_stick_r */
     { 4, 12, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac), dsac_e_reset_impact_bounces_stick_r_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac), 22, 0 },  /* impact_bounces_stick_r_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac), dsac_e_reset_impact_bounces_stick_r_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_stick_r_flight_bounced */
     { 4, 13, 1, 1, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_flight_bounced_jac), dsac_e_reset_impact_flight_bounced, FULL_ONLY(dsac_e_reset_impact_flight_bounced_jac), 22, 0 },  /* impact_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_flight_bounced_jac), dsac_e_reset_impact_flight_bounced, FULL_ONLY(dsac_e_reset_impact_flight_bounced_jac), 22, 0, 5 },  /* impact_flight_bounced */
     { 0, 14, 1, -1, 8, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_pulls_jac), NULL, NULL, 22, 0 },  /* impact_pulls */
+      FULL_ONLY(dsac_e_guard_impact_pulls_jac), NULL, NULL, 22, 0, 5 },  /* impact_pulls */
     { 4, 14, 1, -1, 8, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_pulls_flight_bounced_jac), NULL, NULL, 22, 0 },  /* impact_pulls_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_pulls_flight_bounced_jac), NULL, NULL, 22, 0, 5 },  /* impact_pulls_flight_bounced */
     { 0, 15, 1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_neg_jac), dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 22, 0 },  /* impact_slip_neg */
+      FULL_ONLY(dsac_e_guard_impact_slip_neg_jac), dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 22, 0, 5 },  /* impact_slip_neg */
     { 4, 15, 1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_neg_flight_bounced_jac), dsac_e_reset_impact_slip_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_flight_bounced_jac), 22, 0 },  /* impact_slip_neg_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_slip_neg_flight_bounced_jac), dsac_e_reset_impact_slip_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_neg_flight_bounced */
     { 0, 16, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_neg_reverses_jac), dsac_e_reset_impact_slip_neg_reverses, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_jac), 22, 0 },  /* impact_slip_neg_reverses */
+      FULL_ONLY(dsac_e_guard_impact_slip_neg_reverses_jac), dsac_e_reset_impact_slip_neg_reverses, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_jac), 22, 0, 5 },  /* impact_slip_neg_reverses */
     { 4, 16, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac), dsac_e_reset_impact_slip_neg_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac), 22, 0 },  /* impact_slip_neg_reverses_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac), dsac_e_reset_impact_slip_neg_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_neg_reverses_flight_bounced */
     { 0, 17, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_pos_jac), dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 22, 0 },  /* impact_slip_pos */
+      FULL_ONLY(dsac_e_guard_impact_slip_pos_jac), dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 22, 0, 5 },  /* impact_slip_pos */
     { 4, 17, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_pos_flight_bounced_jac), dsac_e_reset_impact_slip_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_flight_bounced_jac), 22, 0 },  /* impact_slip_pos_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_slip_pos_flight_bounced_jac), dsac_e_reset_impact_slip_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_pos_flight_bounced */
     { 0, 18, 1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_pos_reverses_jac), dsac_e_reset_impact_slip_pos_reverses, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_jac), 22, 0 },  /* impact_slip_pos_reverses */
+      FULL_ONLY(dsac_e_guard_impact_slip_pos_reverses_jac), dsac_e_reset_impact_slip_pos_reverses, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_jac), 22, 0, 5 },  /* impact_slip_pos_reverses */
     { 4, 18, 1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac), dsac_e_reset_impact_slip_pos_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac), 22, 0 },  /* impact_slip_pos_reverses_flight_bounced */
+      FULL_ONLY(dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac), dsac_e_reset_impact_slip_pos_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_pos_reverses_flight_bounced */
     { 1, 4, 1, 1, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 50, 0 },  /* motor_phase */
+      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 50, 0, 4 },  /* motor_phase */
     { 3, 4, 1, 3, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_neg_jac), dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 50, 0 },  /* motor_phase_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_neg_jac), dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 50, 0, 4 },  /* motor_phase_stance_slip_neg */
     { 2, 4, 1, 2, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_pos_jac), dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 50, 0 },  /* motor_phase_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_pos_jac), dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 50, 0, 4 },  /* motor_phase_stance_slip_pos */
     { 1, 5, 1, 0, -1, 9, 0,
-      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 53, 0 },  /* release */
+      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 53, 0, 5 },  /* release */
     { 3, 5, 1, 0, -1, 9, 0,
-      FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 53, 0 },  /* release_stance_slip_neg */
+      FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 53, 0, 5 },  /* release_stance_slip_neg */
     { 2, 5, 1, 0, -1, 9, 0,
-      FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 53, 0 },  /* release_stance_slip_pos */
+      FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 53, 0, 5 },  /* release_stance_slip_pos */
     { 1, 6, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_painleve_flight_consistent_jac), dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 53, 1 },  /* stance_painleve_flight_consistent */
+      FULL_ONLY(dsac_e_guard_stance_painleve_flight_consistent_jac), dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 53, 1, 6 },  /* stance_painleve_flight_consistent */
     { 1, 7, 1, 3, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 57, 0 },  /* stance_slip_neg_begins */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 57, 0, 7 },  /* stance_slip_neg_begins */
     { 1, 8, 1, -1, 10, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 58, 0 },  /* stance_slip_neg_painleve */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 58, 0, 7 },  /* stance_slip_neg_painleve */
     { 1, 9, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_leaves_jac), dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 53, 0 },  /* stance_slip_neg_painleve_leaves */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_leaves_jac), dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 53, 0, 7 },  /* stance_slip_neg_painleve_leaves */
     { 3, 6, 1, 2, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 60, 0 },  /* stance_slip_neg_reverses */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 60, 0, 6 },  /* stance_slip_neg_reverses */
     { 3, 7, 1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 61, 0 },  /* stance_slip_neg_sticks */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 61, 0, 6 },  /* stance_slip_neg_sticks */
     { 3, 8, 1, -1, 11, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 62, 0 },  /* stance_slip_neg_stops_inconsistently */
+      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 62, 0, 6 },  /* stance_slip_neg_stops_inconsistently */
     { 1, 10, 1, 2, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 63, 0 },  /* stance_slip_pos_begins */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 63, 0, 10 },  /* stance_slip_pos_begins */
     { 1, 11, 1, -1, 10, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 64, 0 },  /* stance_slip_pos_painleve */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 64, 0, 10 },  /* stance_slip_pos_painleve */
     { 1, 12, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_leaves_jac), dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 53, 0 },  /* stance_slip_pos_painleve_leaves */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_leaves_jac), dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 53, 0, 10 },  /* stance_slip_pos_painleve_leaves */
     { 2, 6, -1, 3, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 66, 0 },  /* stance_slip_pos_reverses */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 66, 0, 6 },  /* stance_slip_pos_reverses */
     { 2, 7, -1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 67, 0 },  /* stance_slip_pos_sticks */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 67, 0, 6 },  /* stance_slip_pos_sticks */
     { 2, 8, -1, -1, 11, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 68, 0 }  /* stance_slip_pos_stops_inconsistently */
+      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 68, 0, 6 }  /* stance_slip_pos_stops_inconsistently */
 };
 
 #ifndef DSAC_RT_ONLY
@@ -675,6 +677,13 @@ static int params_valid(const casadi_real* P, long n_rows) {
     return 1;
 }
 
+/* -DDSAC_GRAZE_CHECK=0 leaves out run_phase's check for a guard that crosses zero and comes
+ * back inside a step (its probe at a phase start and its test of every accepted step): for
+ * measuring what the check costs only (benchmarks/graze_cost.py); such a build misses those events */
+#ifndef DSAC_GRAZE_CHECK
+#define DSAC_GRAZE_CHECK 1
+#endif
+
 /* the crossing test of planner.sim.hybrid._crossed: a guard that starts exactly on zero and
  * moves to the far side has crossed */
 static int crossed(casadi_real a, casadi_real b, int direction) {
@@ -834,6 +843,14 @@ static casadi_real graze_suspect(int direction, casadi_real h, casadi_real g0, c
     casadi_real a = 3 * dg - 2 * R0 - R1, b = R0 + R1 - 2 * dg, roots[2], ends;
     int nr = 0, k, pass;
     if (!(h > 0)) return -1;
+    if (g0 * g1 > 0) {
+        /* c = g0 H00 + g1 H01 + R0 H10 + R1 H11 in Hermite's basis, H00 + H01 = 1 and |H10|, |H11| <=
+         * 4/27: c stays within 4/27 (|R0| + |R1|) of the nearer end value's side, so when that is
+         * below 3/4 of it (0.15 > 4/27 leaves room for rounding) no extremum comes within the
+         * quarter: the common case, decided without the roots */
+        casadi_real m = CLIMB_F(fabs)(g0) < CLIMB_F(fabs)(g1) ? CLIMB_F(fabs)(g0) : CLIMB_F(fabs)(g1);
+        if ((casadi_real)0.75 * m > (casadi_real)0.15 * (CLIMB_F(fabs)(R0) + CLIMB_F(fabs)(R1))) return -1;
+    }
     /* c'(s) = R0 + 2 a s + 3 b s^2 = 0 (the two roots without cancellation) */
     if (b != 0) {
         casadi_real disc = a * a - 3 * b * R0;
@@ -868,19 +885,24 @@ static casadi_real graze_suspect(int direction, casadi_real h, casadi_real g0, c
 /* theta in (0, 1) on the dense output of the accepted step where local guard li, suspected at
  * theta0 by graze_suspect, is past zero before its extremum in the step, with the guard value there
  * in *g_out; -1 when the guard stays on its side (planner.sim.hybrid._graze_crossing: the extremum,
- * dg/dt = 0, by bisection on the rate bracketed by the step's ends, starting at theta0) */
+ * dg/dt = 0, by bisection on the rate bracketed by the step's ends, starting at theta0). A guard
+ * that starts on its surface at rest (g_a = r_a = 0: starts_across found it turning to its
+ * pre-crossing side) brackets with the sign of that side (a zero rate brackets nothing, and the
+ * bisection would walk to the start) and crosses only past `noise`, what the step's own error
+ * makes of the guard (near the start the dense output reads it within that of zero, either side:
+ * the DSAC's tip released at rest from the wall read +7.6e-7 m in float, at atol 1e-6) */
 static casadi_real graze_crossing(dsac_workspace* ws, const phase_info* ph, const casadi_real* p, int li,
                                   casadi_real theta0, int direction, casadi_real g_a, casadi_real r_a,
-                                  casadi_real* g_out) {
+                                  casadi_real noise, casadi_real* g_out) {
     casadi_real side = direction != 0 ? -sign_of((casadi_real)direction) : sign_of(g_a);
-    casadi_real lo = 0, hi = 1, r_lo = r_a, th = theta0;
-    int it;
+    int at_rest = g_a == 0 && r_a == 0, it;
+    casadi_real lo = 0, hi = 1, r_lo = at_rest ? side : r_a, th = theta0;
     for (it = 0; it < 40; it++) {
         casadi_real gv, dg;
         dense_eval(ws, ph->nxa, ws->y, th, ws->ytmp);
         call1(ws, ph->guards, ws->ytmp, p, ws->gtmp, NULL);
         gv = ws->gtmp[li];
-        if (side * gv <= 0) {
+        if (at_rest ? side * gv < -noise : side * gv <= 0) {
             /* crossed: the extremum is beyond, the crossing before th */
             *g_out = gv;
             return th;
@@ -907,10 +929,10 @@ static casadi_real graze_crossing(dsac_workspace* ws, const phase_info* ph, cons
  * (planner.sim.hybrid.starts_across). The others on their surface get the value 0 exactly, so the
  * graze check sees them start on zero. A disarmed or leniently entered guard is left alone. */
 static int starts_across(dsac_workspace* ws, const phase_info* ph, const casadi_real* p, const int* active,
-                         int disarm, const dsac_options* opt) {
+                         int disarm) {
     casadi_real eps = sizeof(casadi_real) < sizeof(double) ? (casadi_real)1.1920929e-07 : (casadi_real)2.220446049250313e-16;
     casadi_real ts_tmax[2], delta, r0[DSAC_NG_MAX];
-    int i, q, probed = 0;
+    int i, q, s, probed = 0;
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
         casadi_real dgs = 0, xs = 0, fs = 0;
@@ -929,12 +951,22 @@ static int starts_across(dsac_workspace* ws, const phase_info* ph, const casadi_
         r0[i] = ws->r[i];
         ws->r[i] = 0;
         if (!probed) {
-            /* the rates after a step of 1e-9 of the time scale (1e-3 in float) from the start, on
-             * the genuine flow; the rates' rounding stays well below their change there */
+            /* the rates after 1e-9 of the time scale (1e-3 in float) from the start, after a
+             * classical Runge-Kutta step (its error delta^5 against a change of at least delta^2
+             * d3g/dt3 / 2 where the acceleration starts at zero as at a release with the normal
+             * force at zero): 4 right-hand sides where a DOP853 step took 12; the rates' rounding
+             * stays well below that change */
             call1(ws, ph->times, p, NULL, ts_tmax, NULL);
             delta = ts_tmax[0] * (sizeof(casadi_real) < sizeof(double) ? (casadi_real)1e-3 : (casadi_real)1e-9);
-            rk_step(ws, ph, ws->y, delta, ws->ynew, opt, 0);
-            call3(ws, ph->rates, ws->ynew, ws->k[12], p, ws->rtmp);
+            for (s = 1; s < 4; s++) {
+                casadi_real c = s == 3 ? delta : (casadi_real)0.5 * delta;
+                for (q = 0; q < ph->nxa; q++) ws->ytmp[q] = ws->y[q] + c * ws->k[s - 1][q];
+                rhs(ws, ph, ws->ytmp, ws->k[s]);
+            }
+            for (q = 0; q < ph->nxa; q++)
+                ws->ynew[q] = ws->y[q] + delta / 6 * (ws->k[0][q] + 2 * (ws->k[1][q] + ws->k[2][q]) + ws->k[3][q]);
+            rhs(ws, ph, ws->ynew, ws->ftmp);
+            call3(ws, ph->rates, ws->ynew, ws->ftmp, p, ws->rtmp);
             probed = 1;
         }
         /* the change of the rate, not the rate: the start's own rate is rounding */
@@ -954,17 +986,55 @@ static int enabled_at(dsac_workspace* ws, const phase_info* ph, const casadi_rea
     return ws->gtmp[li] > 0;
 }
 
+
 #ifndef DSAC_RT_ONLY
-/* whether a step with crossings has one of a guard that may fire there (the full engine's
- * adaptive steps; the real-time stepper checks each located crossing) */
-static int enabled_crossing(dsac_workspace* ws, const phase_info* ph, const casadi_real* p, const int* active,
-                            casadi_real h) {
+/* what one accepted step of run_phase has worked out on its dense output, so that no step prepares
+ * it twice, locates one surface twice (a derived mode's copies of a guard) or evaluates the
+ * enabling conditions twice at one point */
+typedef struct {
+    int dense_ready;
+    casadi_real theta[DSAC_NG_MAX];  /* the located crossing of each guard, -1 not yet */
+    casadi_real en_theta;                 /* where en holds the enabling conditions, -1 nowhere */
+    casadi_real en[DSAC_NG_MAX];
+} step_cache;
+
+static void step_dense(step_cache* sc, dsac_workspace* ws, const phase_info* ph, casadi_real h) {
+    if (!sc->dense_ready) dense_prepare(ws, ph, ws->y, ws->ynew, h);
+    sc->dense_ready = 1;
+}
+
+/* theta of the crossing of local guard li in the step (its twin's when located) */
+static casadi_real step_locate(step_cache* sc, dsac_workspace* ws, const phase_info* ph, const casadi_real* p,
+                               int li, casadi_real h) {
+    int tw = GUARDS[ph->guard_ids[li]].twin;
+    if (sc->theta[li] >= 0) return sc->theta[li];
+    if (sc->theta[tw] >= 0) return sc->theta[li] = sc->theta[tw];
+    step_dense(sc, ws, ph, h);
+    return sc->theta[li] = sc->theta[tw] = locate(ws, ph, ws->y, p, li, ws->g[li], ws->gnew[li], 1, 60);
+}
+
+static int step_enabled(step_cache* sc, dsac_workspace* ws, const phase_info* ph, const casadi_real* p, int li,
+                        casadi_real theta) {
     int i;
     if (ph->enabled == NULL) return 1;
-    dense_prepare(ws, ph, ws->y, ws->ynew, h);
+    if (sc->en_theta != theta) {
+        dense_eval(ws, ph->nxa, ws->y, theta, ws->ytmp);
+        call1(ws, ph->enabled, ws->ytmp, p, ws->gtmp, NULL);
+        for (i = 0; i < ph->ng; i++) sc->en[i] = ws->gtmp[i];
+        sc->en_theta = theta;
+    }
+    return sc->en[li] > 0;
+}
+
+/* whether a step with crossings has one of a guard that may fire there (the full engine's
+ * adaptive steps; the real-time stepper checks each located crossing) */
+static int enabled_crossing(step_cache* sc, dsac_workspace* ws, const phase_info* ph, const casadi_real* p,
+                            const int* active, casadi_real h) {
+    int i;
+    if (ph->enabled == NULL) return 1;
     for (i = 0; i < ph->ng; i++)
         if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)
-            && enabled_at(ws, ph, ws->y, p, i, locate(ws, ph, ws->y, p, i, ws->g[i], ws->gnew[i], 1, 60)))
+            && step_enabled(sc, ws, ph, p, i, step_locate(sc, ws, ph, p, i, h)))
             return 1;
     return 0;
 }
@@ -1114,9 +1184,9 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
         return r;
     }
     for (i = 0; i < ph->ng; i++) n_active += active[i] != 0;
-    if (n_active > 0) {
+    if (DSAC_GRAZE_CHECK && n_active > 0) {
         call3(ws, ph->rates, ws->y, ws->k[0], p, ws->r);
-        i = starts_across(ws, ph, p, active, disarm, opt);
+        i = starts_across(ws, ph, p, active, disarm);
         if (i >= 0) {
             /* crossed at the start: the event is the phase's first state */
             const guard_info* G = &GUARDS[ph->guard_ids[i]];
@@ -1132,6 +1202,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
         casadi_real err, best = -1;
         int hit = -1, fric = 0, grazed = 0, which = -1;
         casadi_real graze_at[DSAC_NG_MAX], graze_g[DSAC_NG_MAX];
+        step_cache sc;
 
         if (steps >= opt->max_steps) {
             /* bounded work whatever the parameters (hybrid.py: MAX_STEPS_PER_PHASE); compared
@@ -1157,15 +1228,19 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
             }
             continue;
         }
-        for (i = 0; i < ph->ng; i++)
+        sc.dense_ready = 0;
+        sc.en_theta = -1;
+        for (i = 0; i < ph->ng; i++) {
+            sc.theta[i] = -1;
             if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = i;
-        if (hit >= 0 && !enabled_crossing(ws, ph, p, active, h)) hit = -1;
+        }
+        if (hit >= 0 && !enabled_crossing(&sc, ws, ph, p, active, h)) hit = -1;
         for (i = 0; i < ph->ng; i++) graze_at[i] = -1;
-        if (n_active > 0) {
+        if (DSAC_GRAZE_CHECK && n_active > 0) {
             /* no event missed inside a step: a guard on its pre-crossing side at both ends whose
              * rates say it may have crossed zero and come back has its extremum checked on the
-             * dense output (as hybrid.py's graze_suspect and _graze_crossing) */
-            int dense_ready = 0;
+             * dense output (as hybrid.py's graze_suspect and _graze_crossing); a twin's is its
+             * twin's */
             call3(ws, ph->rates, ws->ynew, ws->k[12], p, ws->rnew);
             for (i = 0; i < ph->ng; i++) {
                 const guard_info* G = &GUARDS[ph->guard_ids[i]];
@@ -1173,22 +1248,37 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
                 if (!active[i] || crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
                 th = graze_suspect(G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
                 if (th < 0) continue;
-                if (!dense_ready) {
-                    dense_prepare(ws, ph, ws->y, ws->ynew, h);
-                    dense_ready = 1;
+                if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction) {
+                    graze_at[i] = graze_at[G->twin];
+                    graze_g[i] = graze_g[G->twin];
+                } else {
+                    casadi_real noise = 0;
+                    if (ws->g[i] == 0 && ws->r[i] == 0) {
+                        /* on its surface at rest at the start: the guard's error in this step, its
+                         * gradient times the tolerance of the state */
+                        casadi_real dgs = 0, xs = 0;
+                        int q;
+                        call1(ws, G->jac, ws->y, p, ws->dg, NULL);
+                        for (q = 0; q < ph->nx; q++) {
+                            dgs += CLIMB_F(fabs)(ws->dg[q]);
+                            if (CLIMB_F(fabs)(ws->y[q]) > xs) xs = CLIMB_F(fabs)(ws->y[q]);
+                        }
+                        noise = dgs * (opt->atol + opt->rtol * xs);
+                    }
+                    step_dense(&sc, ws, ph, h);
+                    graze_at[i] = graze_crossing(ws, ph, p, i, th, G->direction, ws->g[i], ws->r[i], noise, &graze_g[i]);
                 }
-                graze_at[i] = graze_crossing(ws, ph, p, i, th, G->direction, ws->g[i], ws->r[i], &graze_g[i]);
                 if (graze_at[i] >= 0) grazed = 1;
             }
         }
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
             fric = 1;
         if (hit >= 0 || grazed || fric) {
-            dense_prepare(ws, ph, ws->y, ws->ynew, h);
+            step_dense(&sc, ws, ph, h);
             for (i = 0; i < ph->ng; i++) {
                 if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) {
-                    casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], ws->gnew[i], 1, 60);
-                    if (!enabled_at(ws, ph, ws->y, p, i, th)) continue;
+                    casadi_real th = step_locate(&sc, ws, ph, p, i, h);
+                    if (!step_enabled(&sc, ws, ph, p, i, th)) continue;
                     if (best < 0 || th < best) {
                         best = th;
                         which = i;
@@ -1199,7 +1289,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
                 if (active[i] && graze_at[i] >= 0) {
                     /* crossed before the extremum inside the step */
                     casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], graze_g[i], graze_at[i], 60);
-                    if (!enabled_at(ws, ph, ws->y, p, i, th)) continue;
+                    if (!step_enabled(&sc, ws, ph, p, i, th)) continue;
                     if (best < 0 || th < best) {
                         best = th;
                         which = i;
@@ -1298,6 +1388,30 @@ static int mass_positive_definite(dsac_workspace* ws, const phase_info* ph, cons
     for (i = 0; i < n; i++)
         for (j = 0; j < i; j++)
             if (CLIMB_F(fabs)(A[j * n + i] - A[i * n + j]) > (casadi_real)1e-9 * scale) return 0;
+    {
+        /* the common case without the eigenvalues: a Cholesky factorisation of A - s I with
+         * s = 2e-12 trace(A) succeeds only when lambda_min > s >= 2e-12 lambda_max, which the rule
+         * accepts (twice its bound: room for the factorisation's rounding); else the rotations decide */
+        casadi_real L[9], tr = 0, s;
+        int ok = 1;
+        for (i = 0; i < n; i++) tr += A[i * n + i];
+        s = (casadi_real)2e-12 * tr;
+        for (j = 0; j < n && ok && tr > 0; j++)
+            for (i = j; i < n; i++) {
+                casadi_real v = A[j * n + i] - (i == j ? s : 0);
+                for (k = 0; k < j; k++) v -= L[k * n + i] * L[k * n + j];
+                if (i == j) {
+                    if (!(v > 0)) {
+                        ok = 0;
+                        break;
+                    }
+                    L[j * n + j] = CLIMB_F(sqrt)(v);
+                } else {
+                    L[j * n + i] = v / L[j * n + j];
+                }
+            }
+        if (ok && tr > 0) return 1;
+    }
     for (sweep = 0; sweep < 60; sweep++) {
         casadi_real off = 0, diag = 0;
         for (i = 0; i < n; i++)
