@@ -96,13 +96,25 @@ def test_the_basin_of_the_mu_0_8_gait_agrees_with_direct_simulation(dsac, gait, 
     C = grid.lo + (ijk + rng.random((len(cells), 3))) * grid.cell
     S = chart.lift(C, p)
     assert np.all(np.isfinite(S))
-    res = batch_map(dsac, "release_sliding", S, np.repeat(p[None, :], len(S), 0), leaps=200)
-    done = np.array([o == "completed" for o in res.outcomes])
+    # the cell map's sink takes every failure and every image that leaves the grid's region, so the
+    # truth for a cell outside the basin is: the true run from its point fails, or leaves the region,
+    # within the 200 maps (transients of starts outside the region wander as far as theta_dot = 11)
+    P = np.repeat(p[None, :], len(S), 0)
+    x, alive, left = S.copy(), np.ones(len(S), bool), np.zeros(len(S), bool)
+    for _k in range(200):
+        idx = np.flatnonzero(alive)
+        res = batch_map(dsac, "release_sliding", x[idx], P[idx], leaps=1)
+        done = np.array([o == "completed" for o in res.outcomes])
+        alive[idx[~done]] = False
+        x[idx[done]] = res.images[done]
+        c = chart.project(x[idx[done]])
+        left[idx[done]] |= np.any((c < grid.lo) | (c > grid.hi), axis=1)
     dist = np.full(len(S), np.inf)
-    dist[done] = np.max(np.abs(chart.section.diff(res.images[done], a.points[0])), axis=1)
+    dist[alive] = np.max(np.abs(chart.section.diff(x[alive], a.points[0])), axis=1)
     converged = dist < 1e-5
     assert np.all(converged[:40]), dist[:40]
-    assert not np.any(converged[40:]), dist[40:]
+    sunk = ~alive | left
+    assert np.all(sunk[40:]), (dist[40:], alive[40:], left[40:])
 
 
 def test_the_friction_basin_does_not_move_with_the_step_size(dsac, gait, basin):

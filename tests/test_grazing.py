@@ -93,3 +93,40 @@ def test_a_ceiling_touched_for_1e_6_of_a_step_is_caught_by_both_simulators(tmp_p
     short = np.array([0.0, 0.0, 0.0, np.sqrt(2 * g * (H - eps))])
     assert eng.simulate("flight", short, p, max_events=1)[0] == "no_touch"
     assert Simulator(m).simulate(short, "flight", p, max_events=1).outcome == "no_touch"
+
+
+def test_a_slip_that_stops_inside_the_first_step_is_caught_by_every_integration():
+    """The DSAC at mu_wall = 0.8 from a release of the basin's grid (theta = 0.525, theta_dot = -2.55,
+    y_dot = 0.1875): the impact sticks, the stick turns to slip- at once, and the slip stops 8 ms
+    later, inside the first step of the slip mode: its v_t guard starts on zero (it must leave
+    before it fires) and is back across at the first step's end. Before the far-side check the
+    default steps passed it and the slip ran on to a release while sliding down (1.08 rad/s apart
+    in theta_dot after one map). The compiled engine and the CasADi simulator with their default
+    steps, the engine with its steps divided by 10, and scipy's error-controlled solve_ivp with
+    event location (an independent integrator) agree on the events and the image."""
+    import numpy as np
+
+    from climb.planner.planning.chart import Chart
+    from climb.planner.sim.accuracy import reference_map
+    from climb.planner.sim.engine import step_sizes
+    from climb.planner.sim.model import load_model
+    from climb.planner.sim.poincare import Section, poincare_map
+    m = load_model("dsac")
+    p = m.with_params({"I1": 1e-3, "omega": 10.0, "mu_wall": 0.8})
+    sec = Section(m, "release_sliding")
+    s = Chart(m, "release_sliding").lift(np.array([[0.525, -2.55, 0.1875]]), p)[0]
+    runs = {"compiled": poincare_map(m, sec, s, p, record=True),
+            "casadi": poincare_map(m, sec, s, p, record=True, engine="casadi")}
+    with step_sizes(first_step=1 / 120, max_step=1 / 120):
+        runs["compiled, steps / 10"] = poincare_map(m, sec, s, p, record=True)
+    want = ["impact", "stance_slip_neg_begins", "stance_slip_neg_sticks", "stance_slip_pos_begins",
+            "release_stance_slip_pos"]
+    for name, r in runs.items():
+        assert r.ok and [e.guard for e in r.trajectory.events] == want, (name, r.trajectory.events)
+    sticks = [e.t - runs["compiled"].trajectory.events[1].t for e in runs["compiled"].trajectory.events
+              if e.guard == "stance_slip_neg_sticks"][0]
+    assert 0.005 < sticks < 0.012
+    image, outcome, events = reference_map(m, sec, s, p)
+    assert outcome == "completed" and events == want
+    for name, r in runs.items():
+        assert np.max(np.abs(sec.diff(r.s, image))) < 1e-7, name

@@ -798,11 +798,12 @@ static void dense_eval(const dsac_workspace* ws, int n, const casadi_real* y, ca
  * guard is rounding noise well before 1e-6 of a step, where Illinois only crawls */
 #define LOCATE_TOL (sizeof(casadi_real) < sizeof(double) ? (casadi_real)1e-5 : (casadi_real)1e-14)
 #define LOCATE_STALL (sizeof(casadi_real) < sizeof(double) ? (casadi_real)1e-6 : (casadi_real)1e-15)
-static casadi_real locate(dsac_workspace* ws, const phase_info* ph, const casadi_real* y, const casadi_real* p,
-                          int li, casadi_real ga, casadi_real gb, casadi_real b, int max_iter) {
-    casadi_real a = 0, fa = ga, fb = gb, c = b, c_prev = -1;
+static casadi_real locate_in(dsac_workspace* ws, const phase_info* ph, const casadi_real* y,
+                             const casadi_real* p, int li, casadi_real a, casadi_real ga, casadi_real gb,
+                             casadi_real b, int max_iter) {
+    casadi_real fa = ga, fb = gb, c = b, c_prev = -1;
     int side = 0, it;
-    if (ga == 0) return 0;
+    if (ga == 0) return a;
     for (it = 0; it < max_iter; it++) {
         casadi_real fc;
         c = (fb != fa) ? (a * fb - b * fa) / (fb - fa) : (casadi_real)0.5 * (a + b);
@@ -825,6 +826,12 @@ static casadi_real locate(dsac_workspace* ws, const phase_info* ph, const casadi
         }
     }
     return c;
+}
+
+/* theta in (0, b] where local guard li crosses zero on the dense output, from the step's start */
+static casadi_real locate(dsac_workspace* ws, const phase_info* ph, const casadi_real* y, const casadi_real* p,
+                          int li, casadi_real ga, casadi_real gb, casadi_real b, int max_iter) {
+    return locate_in(ws, ph, y, p, li, 0, ga, gb, b, max_iter);
 }
 
 #ifndef DSAC_RT_ONLY
@@ -1201,7 +1208,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
     while (t < tmax) {
         casadi_real err, best = -1;
         int hit = -1, fric = 0, grazed = 0, which = -1;
-        casadi_real graze_at[DSAC_NG_MAX], graze_g[DSAC_NG_MAX];
+        casadi_real graze_at[DSAC_NG_MAX], graze_g[DSAC_NG_MAX], back_at[DSAC_NG_MAX];
         step_cache sc;
 
         if (steps >= opt->max_steps) {
@@ -1235,7 +1242,7 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
             if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = i;
         }
         if (hit >= 0 && !enabled_crossing(&sc, ws, ph, p, active, h)) hit = -1;
-        for (i = 0; i < ph->ng; i++) graze_at[i] = -1;
+        for (i = 0; i < ph->ng; i++) graze_at[i] = back_at[i] = -1;
         if (DSAC_GRAZE_CHECK && n_active > 0) {
             /* no event missed inside a step: a guard on its pre-crossing side at both ends whose
              * rates say it may have crossed zero and come back has its extremum checked on the
@@ -1247,6 +1254,24 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
                 casadi_real th;
                 if (!active[i] || crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
                 th = graze_suspect(G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
+                if (th < 0 && G->direction != 0 && G->direction * ws->g[i] >= 0 && G->direction * ws->gnew[i] > 0) {
+                    /* on its far side at both ends (a guard that must leave its surface before it fires:
+                     * a slip's v_t = 0 as the slip begins, a disarmed section event): a dip to the near
+                     * side and back inside the step is a crossing, located after the dip's extremum
+                     * (hybrid.py: the same with the sides swapped) */
+                    th = graze_suspect(-G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
+                    if (th < 0) continue;
+                    if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction) {
+                        back_at[i] = back_at[G->twin];
+                        graze_g[i] = graze_g[G->twin];
+                    } else {
+                        step_dense(&sc, ws, ph, h);
+                        back_at[i] = graze_crossing(ws, ph, p, i, th, -G->direction, ws->g[i], ws->r[i], 0, &graze_g[i]);
+                        if (back_at[i] >= 0 && !(G->direction * graze_g[i] < 0)) back_at[i] = -1;   /* a touch */
+                    }
+                    if (back_at[i] >= 0) grazed = 1;
+                    continue;
+                }
                 if (th < 0) continue;
                 if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction) {
                     graze_at[i] = graze_at[G->twin];
@@ -1286,9 +1311,10 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
                 }
             }
             for (i = 0; i < ph->ng; i++) {
-                if (active[i] && graze_at[i] >= 0) {
-                    /* crossed before the extremum inside the step */
-                    casadi_real th = locate(ws, ph, ws->y, p, i, ws->g[i], graze_g[i], graze_at[i], 60);
+                if (active[i] && (graze_at[i] >= 0 || back_at[i] >= 0)) {
+                    /* crossed before the extremum inside the step, or back across after a dip */
+                    casadi_real th = graze_at[i] >= 0 ? locate(ws, ph, ws->y, p, i, ws->g[i], graze_g[i], graze_at[i], 60)
+                                                      : locate_in(ws, ph, ws->y, p, i, back_at[i], graze_g[i], ws->gnew[i], 1, 60);
                     if (!step_enabled(&sc, ws, ph, p, i, th)) continue;
                     if (best < 0 || th < best) {
                         best = th;

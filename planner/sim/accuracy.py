@@ -122,12 +122,17 @@ def _reference_events(model, section, desc, G, sched, p_cur, x, phase, stop, clo
         tmax = model.functions.get(f"{phase}_max_duration")
         T = float(tmax(p_cur)) if tmax is not None else 200.0 * scale_t
         t_start = t
+        # guards that start on (or past) their surface and must leave it before they fire: the stop
+        # guard at the run's start, and "leave_first" guards (a slip's v_t = 0 as the slip begins;
+        # scipy would locate their return inside its first step at the start, the root it starts on)
+        leaving = {g for g in guards if (first and model.family(g) == stop) or
+                   (G[g].get("at_entry") == "leave_first"
+                    and G[g]["direction"] * float(model.f(f"guard_{g}")(x, p_cur)) >= 0)}
         if hit is not None:
             guards = []
-        elif first and any(model.family(g) == stop for g in guards):
-            # the start lies on the stop guard: leave its surface before arming it
+        elif leaving:
             delta = 1e-6 * scale_t
-            others = [g for g in guards if model.family(g) != stop]
+            others = [g for g in guards if g not in leaving]
             hit, t, x = _segment(model, f, others, x, p_cur, t, t + delta, rtol, atol, delta)
             if hit is not None:
                 guards = []   # an event in the first microsecond: handled below

@@ -241,11 +241,22 @@ class Simulator:
                 rk = R[:, k] if R is not None else None
                 cands = [i for i in idx if _crossed(gprev[i], gk[i], dirs[i])]
                 a, b = k * h, (k + 1) * h
-                grazes = {}
+                grazes, backs = {}, {}
                 for i in idx:
                     if i in cands:
                         continue
                     s = graze_suspect(dirs[i], h, gprev[i], gk[i], rprev[i], rk[i])
+                    if s is None and dirs[i] != 0 and dirs[i] * gprev[i] >= 0.0 and dirs[i] * gk[i] > 0.0:
+                        # on its far side at both ends (a guard that must leave its surface before it
+                        # fires: a slip's v_t = 0 as the slip begins, a disarmed section event): a dip to
+                        # the near side and back inside the step is a crossing after the dip's extremum
+                        s = graze_suspect(-dirs[i], h, gprev[i], gk[i], rprev[i], rk[i])
+                        found = None if s is None else self._graze_crossing(
+                            flow, i, x, p, a, b, a + s, gprev[i], rprev[i], -dirs[i])
+                        if found is not None and dirs[i] * found[1] < 0.0:
+                            backs[i] = found
+                            cands.append(i)
+                        continue
                     if s is not None:
                         found = self._graze_crossing(flow, i, x, p, a, b, a + s, gprev[i], rprev[i], dirs[i])
                         if found is not None:
@@ -263,6 +274,9 @@ class Simulator:
                         if i in grazes:      # crossed before the extremum inside the step
                             s_ext, g_ext = grazes[i]
                             d, xe = self._refine(flow, i, x, p, a, s_ext, gprev[i], g_ext)
+                        elif i in backs:     # back across after a dip to the near side
+                            s_dip, g_dip = backs[i]
+                            d, xe = self._refine(flow, i, x, p, s_dip, b, g_dip, gk[i])
                         else:
                             d, xe = self._refine(flow, i, x, p, a, b, gprev[i], gk[i])
                         name = flow.guards[i]
