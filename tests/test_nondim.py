@@ -152,10 +152,11 @@ def test_buckingham_count(name):
     assert len(m.group_names) == count
     assert m.desc["buckingham"] == {"parameters": n, "rank": n - count, "groups": count}
     if name == "dsac":
-        # "reduces the number of parameters ... from eleven to eight"; the friction coefficient and
-        # the two reading switches (Painleve, touches) are dimensionless, each its own group
-        extra = [q for q in m.param_names if q in ("mu_wall", "painleve", "touch_check")]
-        assert len(extra) == 3 and (n - len(extra), count - len(extra)) == (11, 8)
+        # "reduces the number of parameters ... from eleven to eight"; the friction coefficient, the
+        # restitution coefficient and the two reading switches (Painleve, touches) are dimensionless,
+        # each its own group, and the bounce threshold (m/s) adds one group (v_bounce / (omega d_wall))
+        extra = [q for q in m.param_names if q in ("mu_wall", "painleve", "touch_check", "e_wall", "v_bounce")]
+        assert len(extra) == 5 and (n - len(extra), count - len(extra)) == (11, 8)
 
 
 @pytest.mark.parametrize("name", MODELS)
