@@ -75,7 +75,9 @@ def impulse_symbols(reset):
 
 def frictional_contact(spec, phase):
     """The frictional contact of a spec phase, or None (one per phase)."""
-    names = [c for c in spec.phases[phase].contacts if spec.contacts[c].friction is not None]
+    # a massless leg's foot slides in body coordinates (modelgen.massless_slip)
+    names = [c for c in spec.phases[phase].contacts if spec.contacts[c].friction is not None
+             and spec.contacts[c].kind == "pin"]
     if len(names) > 1:
         raise SpecError(f"{spec.path.name}: phases.{phase}: at most one contact with friction per phase "
                         f"(has {', '.join(names)})")

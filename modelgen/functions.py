@@ -153,7 +153,7 @@ class Builder:
         qd = x[n:2 * n]
         parts = [qd, qdd]
         if ph.anchors:
-            parts.append(ca.SX(len(ph.anchors), 1))
+            parts.append(ca.SX(len(ph.anchors), 1) if ph.anchor_rates is None else cm(ph.anchor_rates))
         if ph.clock is not None:
             parts.append(c(ph.clock_rate))
         xdot = ca.vertcat(*parts)
@@ -216,7 +216,7 @@ class Builder:
                 lam.append(ca.solve(conv.matrix(cc[1]), conv.matrix(cc[2])))
         parts = [xh[n:2 * n], qdd]
         if ph.anchors:
-            parts.append(ca.SX(len(ph.anchors), 1))
+            parts.append(ca.SX(len(ph.anchors), 1) if ndp.anchor_rates is None else conv.matrix(ndp.anchor_rates))
         if ph.clock is not None:
             parts.append(conv(ndp.clock_rate))
         outs = [ca.vertcat(*parts)]

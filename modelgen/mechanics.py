@@ -75,6 +75,8 @@ class PhaseModel:
     bodies: list                       # dicts: name, mass, inertia, r, v, angle, omega
     lagrangian_full: sp.Expr = None
     prescribed_subs: dict = field(default_factory=dict)
+    # rates of the anchors (None: constant); a sliding massless foot moves (modelgen.massless_slip)
+    anchor_rates: sp.Matrix | None = None
 
     @property
     def n(self):
@@ -100,6 +102,9 @@ def prescribed_motion(spec: Spec):
 
 def derive_phase(spec: Spec, phname: str) -> PhaseModel:
     ph = spec.phases[phname]
+    from .massless_slip import derive_slip_phase, is_massless_slip
+    if is_massless_slip(spec, ph):
+        return derive_slip_phase(spec, phname)
     q = [S(c.name) for c in ph.coordinates]
     qd = [S(c.name + "_dot") for c in ph.coordinates]
     qdd = [S(c.name + "_ddot") for c in ph.coordinates]

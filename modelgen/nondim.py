@@ -84,9 +84,13 @@ class NondimPhase:
     state_scale: list            # x = scale * x_hat
     subs: dict                   # dimensional state symbol -> scale * hat symbol
     hat_state: list
+    anchor_rates: sp.Matrix | None = None   # d anchor_hat / d t_hat (a sliding massless foot)
 
 
 def phase_equations(spec: Spec, ph: PhaseModel, nd: Nondim) -> NondimPhase:
+    if ph.anchor_rates is not None:     # a sliding massless foot (modelgen.massless_slip)
+        from .massless_slip import nondim_slip_phase
+        return nondim_slip_phase(spec, ph, nd)
     sc = nd.scales
     dims = {c.name: c.dim for c in spec.coordinates}
     for p in spec.phases[ph.name].coordinates + spec.phases[ph.name].anchors:
@@ -151,4 +155,8 @@ def phase_equations(spec: Spec, ph: PhaseModel, nd: Nondim) -> NondimPhase:
     if ph.clock is not None:
         rate = to_groups(ph.clock_rate * sc["time"], nd, spec, "clock rate")
     scale_p = [sp.sympify(s, strict=True) for s in scale]
-    return NondimPhase(M_hat, h_hat, contacts, rate, scale_p, subs, hat)
+    anchor_rates = None
+    if ph.anchor_rates is not None:
+        anchor_rates = sp.Matrix([to_groups(dimless(e) * sc["time"] / coordinate_scale(dims[a.name], sc), nd, spec,
+                                            f"anchor rate {a.name}") for e, a in zip(ph.anchor_rates, ph.anchors)])
+    return NondimPhase(M_hat, h_hat, contacts, rate, scale_p, subs, hat, anchor_rates)

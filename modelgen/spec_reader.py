@@ -20,6 +20,7 @@ from . import units as U
 from .drawing import read_drawing
 from .safe_expr import ExpressionError, parse_expression
 from .friction import expand_friction
+from .massless_slip import expand_massless_slip
 from .touches import expand_touches, read_touches
 from .spec import (_FUNCTIONS, UNBOUNDED, Body, Contact, Coordinate, Flip, Group, Guard, Parameter, Phase, Reset,
                    Section, Spec, SpecError, Surface, in_range, parse_range)
@@ -346,8 +347,8 @@ def _read_spec(path, data, raw, r) -> Spec:
             normal = _normal(r, key + ".normal", cd.get("normal"), params)
         friction = None
         if "friction" in cd:
-            if kind != "pin":
-                r.fail(key + ".friction", "only a pin contact can have a friction coefficient")
+            if kind not in ("pin", "massless_leg"):
+                r.fail(key + ".friction", "only a pin or massless_leg contact can have a friction coefficient")
             friction = r.expr(key + ".friction", cd["friction"], allowed={pp.name: pp for pp in params},
                               unit=_d((0, 0, 0)))
         contacts[cname] = Contact(cname, tuple(r.expr(f"{key}.point[{j}]", p, unit=_d(LENGTH)) for j, p in enumerate(point)),
@@ -549,7 +550,7 @@ def _read_spec(path, data, raw, r) -> Spec:
     # the stick, slip and release modes of contacts with friction (and their transitions), then the
     # guards of other points touching surfaces in every mode
     touches = read_touches(r, raw.get("touches"), spec)
-    return expand_touches(expand_friction(spec), touches)
+    return expand_touches(expand_massless_slip(expand_friction(spec)), touches)
 
 
 def _normal(r, key, normal, params):

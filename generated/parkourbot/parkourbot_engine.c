@@ -259,14 +259,26 @@ static const phase_info PHASES[PARKOURBOT_N_PHASES] = {
       parkourbot_e_flight_f, parkourbot_e_flight_fg, FULL_ONLY(parkourbot_e_flight_jac), parkourbot_e_flight_guards,
       FULL_ONLY(parkourbot_e_flight_times), NULL,
       FULL_ONLY(parkourbot_e_flight_mass), parkourbot_e_flight_pre, FULL_ONLY(parkourbot_e_flight_rates),
-      { 1, 5 },
+      { 3, 23 },
       NULL },
-    { 6, 6, 4, 0, -1, 2, 2, 2,
+    { 6, 6, 8, 0, -1, 2, 2, 2,
       parkourbot_e_stance_f, parkourbot_e_stance_fg, FULL_ONLY(parkourbot_e_stance_jac), parkourbot_e_stance_guards,
       FULL_ONLY(parkourbot_e_stance_times), FULL_ONLY(parkourbot_e_stance_contact),
       FULL_ONLY(parkourbot_e_stance_mass), parkourbot_e_stance_pre, FULL_ONLY(parkourbot_e_stance_rates),
-      { 0, 2, 3, 4 },
-      parkourbot_e_stance_enabled }
+      { 0, 4, 5, 10, 13, 14, 18, 19 },
+      parkourbot_e_stance_enabled },
+    { 6, 6, 7, 0, -1, 2, 2, 2,
+      parkourbot_e_stance_slip_pos_f, parkourbot_e_stance_slip_pos_fg, FULL_ONLY(parkourbot_e_stance_slip_pos_jac), parkourbot_e_stance_slip_pos_guards,
+      FULL_ONLY(parkourbot_e_stance_slip_pos_times), FULL_ONLY(parkourbot_e_stance_slip_pos_contact),
+      FULL_ONLY(parkourbot_e_stance_slip_pos_mass), parkourbot_e_stance_slip_pos_pre, FULL_ONLY(parkourbot_e_stance_slip_pos_rates),
+      { 2, 7, 9, 12, 20, 21, 22 },
+      parkourbot_e_stance_slip_pos_enabled },
+    { 6, 6, 7, 0, -1, 2, 2, 2,
+      parkourbot_e_stance_slip_neg_f, parkourbot_e_stance_slip_neg_fg, FULL_ONLY(parkourbot_e_stance_slip_neg_jac), parkourbot_e_stance_slip_neg_guards,
+      FULL_ONLY(parkourbot_e_stance_slip_neg_times), FULL_ONLY(parkourbot_e_stance_slip_neg_contact),
+      FULL_ONLY(parkourbot_e_stance_slip_neg_mass), parkourbot_e_stance_slip_neg_pre, FULL_ONLY(parkourbot_e_stance_slip_neg_rates),
+      { 1, 6, 8, 11, 15, 16, 17 },
+      parkourbot_e_stance_slip_neg_enabled }
 };
 
 typedef struct {
@@ -285,16 +297,52 @@ typedef struct {
 static const guard_info GUARDS[PARKOURBOT_N_GUARDS] = {
     { 1, 0, 1, -1, 3, -1, 0,
       FULL_ONLY(parkourbot_e_guard_collapse_jac), NULL, NULL, 0, 0 },  /* collapse */
+    { 3, 0, 1, -1, 3, -1, 0,
+      FULL_ONLY(parkourbot_e_guard_collapse_stance_slip_neg_jac), NULL, NULL, 0, 0 },  /* collapse_stance_slip_neg */
+    { 2, 0, 1, -1, 3, -1, 0,
+      FULL_ONLY(parkourbot_e_guard_collapse_stance_slip_pos_jac), NULL, NULL, 0, 0 },  /* collapse_stance_slip_pos */
     { 0, 0, 1, -1, 4, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_fall_back_jac), NULL, NULL, 1, 0 },  /* fall_back */
+      FULL_ONLY(parkourbot_e_guard_fall_back_jac), NULL, NULL, 3, 0 },  /* fall_back */
     { 1, 1, 1, 0, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_liftoff_jac), parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac), 2, 1 },  /* liftoff */
+      FULL_ONLY(parkourbot_e_guard_liftoff_jac), parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac), 4, 1 },  /* liftoff */
     { 1, 2, 1, 0, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_liftoff_leg_unloaded_jac), parkourbot_e_reset_liftoff_leg_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_jac), 3, 1 },  /* liftoff_leg_unloaded */
+      FULL_ONLY(parkourbot_e_guard_liftoff_leg_unloaded_jac), parkourbot_e_reset_liftoff_leg_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_jac), 5, 1 },  /* liftoff_leg_unloaded */
+    { 3, 1, 1, 0, -1, -1, 0,
+      FULL_ONLY(parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac), parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac), 5, 1 },  /* liftoff_leg_unloaded_stance_slip_neg */
+    { 2, 1, 1, 0, -1, -1, 0,
+      FULL_ONLY(parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac), parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac), 5, 1 },  /* liftoff_leg_unloaded_stance_slip_pos */
+    { 3, 2, 1, 0, -1, -1, 0,
+      FULL_ONLY(parkourbot_e_guard_liftoff_stance_slip_neg_jac), parkourbot_e_reset_liftoff_stance_slip_neg, FULL_ONLY(parkourbot_e_reset_liftoff_stance_slip_neg_jac), 4, 1 },  /* liftoff_stance_slip_neg */
+    { 2, 2, 1, 0, -1, -1, 0,
+      FULL_ONLY(parkourbot_e_guard_liftoff_stance_slip_pos_jac), parkourbot_e_reset_liftoff_stance_slip_pos, FULL_ONLY(parkourbot_e_reset_liftoff_stance_slip_pos_jac), 4, 1 },  /* liftoff_stance_slip_pos */
     { 1, 3, 1, 0, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_liftoff_unloaded_jac), parkourbot_e_reset_liftoff_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_jac), 4, 1 },  /* liftoff_unloaded */
+      FULL_ONLY(parkourbot_e_guard_liftoff_unloaded_jac), parkourbot_e_reset_liftoff_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_jac), 10, 1 },  /* liftoff_unloaded */
+    { 3, 3, 1, 0, -1, -1, 0,
+      FULL_ONLY(parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac), parkourbot_e_reset_liftoff_unloaded_stance_slip_neg, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac), 10, 0 },  /* liftoff_unloaded_stance_slip_neg */
+    { 2, 3, 1, 0, -1, -1, 0,
+      FULL_ONLY(parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac), parkourbot_e_reset_liftoff_unloaded_stance_slip_pos, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac), 10, 0 },  /* liftoff_unloaded_stance_slip_pos */
+    { 1, 4, 1, 3, -1, -2, 0,
+      FULL_ONLY(parkourbot_e_guard_stance_slip_neg_begins_jac), parkourbot_e_reset_stance_slip_neg_begins, FULL_ONLY(parkourbot_e_reset_stance_slip_neg_begins_jac), 13, 0 },  /* stance_slip_neg_begins */
+    { 1, 5, 1, -1, 5, -2, 0,
+      FULL_ONLY(parkourbot_e_guard_stance_slip_neg_inconsistent_jac), NULL, NULL, 14, 0 },  /* stance_slip_neg_inconsistent */
+    { 3, 4, 1, 2, -1, -3, 0,
+      FULL_ONLY(parkourbot_e_guard_stance_slip_neg_reverses_jac), parkourbot_e_reset_stance_slip_neg_reverses, FULL_ONLY(parkourbot_e_reset_stance_slip_neg_reverses_jac), 15, 0 },  /* stance_slip_neg_reverses */
+    { 3, 5, 1, 1, -1, -3, 0,
+      FULL_ONLY(parkourbot_e_guard_stance_slip_neg_sticks_jac), parkourbot_e_reset_stance_slip_neg_sticks, FULL_ONLY(parkourbot_e_reset_stance_slip_neg_sticks_jac), 16, 0 },  /* stance_slip_neg_sticks */
+    { 3, 6, 1, -1, 5, -3, 0,
+      FULL_ONLY(parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 17, 0 },  /* stance_slip_neg_stops_inconsistently */
+    { 1, 6, 1, 2, -1, -2, 0,
+      FULL_ONLY(parkourbot_e_guard_stance_slip_pos_begins_jac), parkourbot_e_reset_stance_slip_pos_begins, FULL_ONLY(parkourbot_e_reset_stance_slip_pos_begins_jac), 18, 0 },  /* stance_slip_pos_begins */
+    { 1, 7, 1, -1, 5, -2, 0,
+      FULL_ONLY(parkourbot_e_guard_stance_slip_pos_inconsistent_jac), NULL, NULL, 19, 0 },  /* stance_slip_pos_inconsistent */
+    { 2, 4, -1, 3, -1, -3, 0,
+      FULL_ONLY(parkourbot_e_guard_stance_slip_pos_reverses_jac), parkourbot_e_reset_stance_slip_pos_reverses, FULL_ONLY(parkourbot_e_reset_stance_slip_pos_reverses_jac), 20, 0 },  /* stance_slip_pos_reverses */
+    { 2, 5, -1, 1, -1, -3, 0,
+      FULL_ONLY(parkourbot_e_guard_stance_slip_pos_sticks_jac), parkourbot_e_reset_stance_slip_pos_sticks, FULL_ONLY(parkourbot_e_reset_stance_slip_pos_sticks_jac), 21, 0 },  /* stance_slip_pos_sticks */
+    { 2, 6, -1, -1, 5, -3, 0,
+      FULL_ONLY(parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 22, 0 },  /* stance_slip_pos_stops_inconsistently */
     { 0, 1, 1, 1, -1, -1, 0,
-      FULL_ONLY(parkourbot_e_guard_touchdown_jac), parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 5, 0 }  /* touchdown */
+      FULL_ONLY(parkourbot_e_guard_touchdown_jac), parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 23, 0 }  /* touchdown */
 };
 
 #ifndef PARKOURBOT_RT_ONLY
@@ -304,7 +352,7 @@ typedef struct {
 } section_info;
 
 static const section_info SECTIONS[PARKOURBOT_N_SECTIONS] = {
-    { 5, 1, 2, -1, parkourbot_e_section_touchdown_to, parkourbot_e_section_touchdown_from }
+    { 23, 1, 2, -1, parkourbot_e_section_touchdown_to, parkourbot_e_section_touchdown_from }
 };
 #endif
 
@@ -314,6 +362,7 @@ const char* const parkourbot_outcome_names[PARKOURBOT_N_OUTCOMES] = {
     "never_lifted_off",
     "leg_collapsed",
     "fell_back_to_takeoff_wall",
+    "no_consistent_contact_mode",
     "left_friction_cone",
     "integration_failed",
     "mass_matrix_not_positive_definite",
@@ -335,6 +384,7 @@ const char* const parkourbot_param_names[PARKOURBOT_NP] = {
     "zeta0_hat",
     "c_t",
     "liftoff_reading",
+    "mu_wall",
     "sweep"
 };
 const casadi_real parkourbot_param_defaults[PARKOURBOT_NP] = {
@@ -349,19 +399,40 @@ const casadi_real parkourbot_param_defaults[PARKOURBOT_NP] = {
     0.93,
     1.54,
     0.0,
+    INFINITY,
     0.0
 };
 const char* const parkourbot_phase_names[PARKOURBOT_N_PHASES] = {
     "flight",
-    "stance"
+    "stance",
+    "stance_slip_pos",
+    "stance_slip_neg"
 };
-const int parkourbot_phase_nx[PARKOURBOT_N_PHASES] = { 4, 6 };
+const int parkourbot_phase_nx[PARKOURBOT_N_PHASES] = { 4, 6, 6, 6 };
 const char* const parkourbot_guard_names[PARKOURBOT_N_GUARDS] = {
     "collapse",
+    "collapse_stance_slip_neg",
+    "collapse_stance_slip_pos",
     "fall_back",
     "liftoff",
     "liftoff_leg_unloaded",
+    "liftoff_leg_unloaded_stance_slip_neg",
+    "liftoff_leg_unloaded_stance_slip_pos",
+    "liftoff_stance_slip_neg",
+    "liftoff_stance_slip_pos",
     "liftoff_unloaded",
+    "liftoff_unloaded_stance_slip_neg",
+    "liftoff_unloaded_stance_slip_pos",
+    "stance_slip_neg_begins",
+    "stance_slip_neg_inconsistent",
+    "stance_slip_neg_reverses",
+    "stance_slip_neg_sticks",
+    "stance_slip_neg_stops_inconsistently",
+    "stance_slip_pos_begins",
+    "stance_slip_pos_inconsistent",
+    "stance_slip_pos_reverses",
+    "stance_slip_pos_sticks",
+    "stance_slip_pos_stops_inconsistently",
     "touchdown"
 };
 const char* const parkourbot_section_names[PARKOURBOT_N_SECTIONS] = {
@@ -435,7 +506,7 @@ static int all_finite(const casadi_real* v, int n) {
 
 /* parameter rows: finite, or +inf where the spec's range admits it (a friction coefficient) */
 static int params_valid(const casadi_real* P, long n_rows) {
-    static const int inf_ok[PARKOURBOT_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0 };
+    static const int inf_ok[PARKOURBOT_NP] = { 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0 };
     long r;
     int i;
     for (r = 0; r < n_rows; r++)
@@ -845,6 +916,20 @@ static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* o
         if (active[i] && G->at_entry >= 0 && opt->strict_entry && G->direction * ws->g[i] >= 0) {
             r.guard = i;
             r.outcome = G->at_entry;
+            rhs(ws, ph, ws->y, ws->k[12]);
+            return r;
+        }
+    }
+    for (i = 0; i < ph->ng; i++) {
+        const guard_info* G = &GUARDS[ph->guard_ids[i]];
+        if (active[i] && G->at_entry == AT_ENTRY_FIRE && G->direction * ws->g[i] >= 0) {
+            if (ph->enabled != NULL) {
+                call1(ws, ph->enabled, ws->y, p, ws->gtmp, NULL);
+                if (!(ws->gtmp[i] > 0)) continue;
+            }
+            r.guard = i;
+            r.immediate = 1;
+            if (G->outcome >= 0) r.outcome = G->outcome;   /* a switch into an outcome (Painleve) */
             rhs(ws, ph, ws->y, ws->k[12]);
             return r;
         }
@@ -1424,6 +1509,31 @@ static int rt_enter(parkourbot_rt_state* st, parkourbot_workspace* ws, const par
                 st->n_events++;
                 return st->outcome = G->at_entry;
             }
+        }
+        for (i = 0; i < ph->ng && fired < 0; i++) {
+            const guard_info* G = &GUARDS[ph->guard_ids[i]];
+            if (G->at_entry == AT_ENTRY_FIRE && G->direction * ws->g[i] >= 0) {
+                if (ph->enabled != NULL) {
+                    call1(ws, ph->enabled, ws->y, st->p, ws->gtmp, NULL);
+                    if (!(ws->gtmp[i] > 0)) continue;
+                }
+                fired = ph->guard_ids[i];
+            }
+        }
+        if (fired >= 0 && GUARDS[fired].outcome >= 0) {
+            st->last_guard = fired;
+            st->n_events++;
+            return st->outcome = GUARDS[fired].outcome;
+        }
+        if (fired >= 0) {
+            const guard_info* G = &GUARDS[fired];
+            call1(ws, G->reset, ws->y, st->p, ws->ynew, NULL);
+            for (i = 0; i < PARKOURBOT_NXA_MAX; i++) ws->y[i] = i < PHASES[G->next].nx ? ws->ynew[i] : 0;
+            /* one physical event with the reset before it (an impact whose stick mode slides at
+             * once): not counted apart, so the stepper's work and event contracts hold */
+            st->disarm = -1;
+            st->phase = G->next;
+            continue;
         }
         rhs(ws, ph, ws->y, ws->k[0]);
         if (!all_finite(ws->k[0], ph->nxa)) return st->outcome = PARKOURBOT_INVALID_INPUT;

@@ -78,12 +78,74 @@ extern "C" {
 #define casadi_f31 CASADI_PREFIX(f31)
 #define casadi_f32 CASADI_PREFIX(f32)
 #define casadi_f33 CASADI_PREFIX(f33)
+#define casadi_f34 CASADI_PREFIX(f34)
+#define casadi_f35 CASADI_PREFIX(f35)
+#define casadi_f36 CASADI_PREFIX(f36)
+#define casadi_f37 CASADI_PREFIX(f37)
+#define casadi_f38 CASADI_PREFIX(f38)
+#define casadi_f39 CASADI_PREFIX(f39)
 #define casadi_f4 CASADI_PREFIX(f4)
+#define casadi_f40 CASADI_PREFIX(f40)
+#define casadi_f41 CASADI_PREFIX(f41)
+#define casadi_f42 CASADI_PREFIX(f42)
+#define casadi_f43 CASADI_PREFIX(f43)
+#define casadi_f44 CASADI_PREFIX(f44)
+#define casadi_f45 CASADI_PREFIX(f45)
+#define casadi_f46 CASADI_PREFIX(f46)
+#define casadi_f47 CASADI_PREFIX(f47)
+#define casadi_f48 CASADI_PREFIX(f48)
+#define casadi_f49 CASADI_PREFIX(f49)
 #define casadi_f5 CASADI_PREFIX(f5)
+#define casadi_f50 CASADI_PREFIX(f50)
+#define casadi_f51 CASADI_PREFIX(f51)
+#define casadi_f52 CASADI_PREFIX(f52)
+#define casadi_f53 CASADI_PREFIX(f53)
+#define casadi_f54 CASADI_PREFIX(f54)
+#define casadi_f55 CASADI_PREFIX(f55)
+#define casadi_f56 CASADI_PREFIX(f56)
+#define casadi_f57 CASADI_PREFIX(f57)
+#define casadi_f58 CASADI_PREFIX(f58)
+#define casadi_f59 CASADI_PREFIX(f59)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f60 CASADI_PREFIX(f60)
+#define casadi_f61 CASADI_PREFIX(f61)
+#define casadi_f62 CASADI_PREFIX(f62)
+#define casadi_f63 CASADI_PREFIX(f63)
+#define casadi_f64 CASADI_PREFIX(f64)
+#define casadi_f65 CASADI_PREFIX(f65)
+#define casadi_f66 CASADI_PREFIX(f66)
+#define casadi_f67 CASADI_PREFIX(f67)
+#define casadi_f68 CASADI_PREFIX(f68)
+#define casadi_f69 CASADI_PREFIX(f69)
 #define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f70 CASADI_PREFIX(f70)
+#define casadi_f71 CASADI_PREFIX(f71)
+#define casadi_f72 CASADI_PREFIX(f72)
+#define casadi_f73 CASADI_PREFIX(f73)
+#define casadi_f74 CASADI_PREFIX(f74)
+#define casadi_f75 CASADI_PREFIX(f75)
+#define casadi_f76 CASADI_PREFIX(f76)
+#define casadi_f77 CASADI_PREFIX(f77)
+#define casadi_f78 CASADI_PREFIX(f78)
+#define casadi_f79 CASADI_PREFIX(f79)
 #define casadi_f8 CASADI_PREFIX(f8)
+#define casadi_f80 CASADI_PREFIX(f80)
+#define casadi_f81 CASADI_PREFIX(f81)
+#define casadi_f82 CASADI_PREFIX(f82)
+#define casadi_f83 CASADI_PREFIX(f83)
+#define casadi_f84 CASADI_PREFIX(f84)
+#define casadi_f85 CASADI_PREFIX(f85)
+#define casadi_f86 CASADI_PREFIX(f86)
+#define casadi_f87 CASADI_PREFIX(f87)
+#define casadi_f88 CASADI_PREFIX(f88)
+#define casadi_f89 CASADI_PREFIX(f89)
 #define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_f90 CASADI_PREFIX(f90)
+#define casadi_f91 CASADI_PREFIX(f91)
+#define casadi_f92 CASADI_PREFIX(f92)
+#define casadi_f93 CASADI_PREFIX(f93)
+#define casadi_f94 CASADI_PREFIX(f94)
+#define casadi_f95 CASADI_PREFIX(f95)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -91,6 +153,10 @@ extern "C" {
 #define casadi_s11 CASADI_PREFIX(s11)
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s13 CASADI_PREFIX(s13)
+#define casadi_s14 CASADI_PREFIX(s14)
+#define casadi_s15 CASADI_PREFIX(s15)
+#define casadi_s16 CASADI_PREFIX(s16)
+#define casadi_s17 CASADI_PREFIX(s17)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
@@ -99,6 +165,7 @@ extern "C" {
 #define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_s9 CASADI_PREFIX(s9)
+#define casadi_sign CASADI_PREFIX(sign)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -127,22 +194,28 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #endif
 }
 
-static const casadi_int casadi_s0[3] = {12, 1, 1};
+casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
+
+static const casadi_int casadi_s0[3] = {13, 1, 1};
 static const casadi_int casadi_s1[3] = {4, 1, 1};
-static const casadi_int casadi_s2[3] = {16, 1, 1};
+static const casadi_int casadi_s2[3] = {17, 1, 1};
 static const casadi_int casadi_s3[3] = {4, 4, 1};
 static const casadi_int casadi_s4[3] = {2, 2, 1};
 static const casadi_int casadi_s5[3] = {2, 1, 1};
 static const casadi_int casadi_s6[3] = {6, 1, 1};
 static const casadi_int casadi_s7[3] = {6, 6, 1};
-static const casadi_int casadi_s8[3] = {1, 6, 1};
-static const casadi_int casadi_s9[3] = {1, 4, 1};
-static const casadi_int casadi_s10[3] = {4, 6, 1};
-static const casadi_int casadi_s11[3] = {6, 4, 1};
-static const casadi_int casadi_s12[3] = {6, 2, 1};
-static const casadi_int casadi_s13[3] = {2, 6, 1};
+static const casadi_int casadi_s8[3] = {8, 1, 1};
+static const casadi_int casadi_s9[3] = {3, 1, 1};
+static const casadi_int casadi_s10[3] = {16, 1, 1};
+static const casadi_int casadi_s11[3] = {7, 1, 1};
+static const casadi_int casadi_s12[3] = {1, 6, 1};
+static const casadi_int casadi_s13[3] = {1, 4, 1};
+static const casadi_int casadi_s14[3] = {4, 6, 1};
+static const casadi_int casadi_s15[3] = {6, 4, 1};
+static const casadi_int casadi_s16[3] = {6, 2, 1};
+static const casadi_int casadi_s17[3] = {2, 6, 1};
 
-/* parkourbot_e_flight_pre:(p[12])->(c[4]) */
+/* parkourbot_e_flight_pre:(p[13])->(c[4]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -251,7 +324,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_pre_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_flight_f:(x[4],pc[16])->(xdot[4]) */
+/* parkourbot_e_flight_f:(x[4],pc[17])->(xdot[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -263,7 +336,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a0;
   a0=CLIMB_R(0.);
   if (res[0]!=0) res[0][2]=a0;
-  a0=arg[1][12];
+  a0=arg[1][13];
   if (res[0]!=0) res[0][3]=a0;
   return 0;
 }
@@ -355,7 +428,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_f_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_e_flight_jac:(x[4],p[12])->(df_dx[4x4]) */
+/* parkourbot_e_flight_jac:(x[4],p[13])->(df_dx[4x4]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -470,7 +543,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_flight_mass:(x[4],p[12])->(M[2x2]) */
+/* parkourbot_e_flight_mass:(x[4],p[13])->(M[2x2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -572,7 +645,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_mass_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_e_flight_guards:(x[4],p[12])->(g[2]) */
+/* parkourbot_e_flight_guards:(x[4],p[13])->(g[2]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -592,7 +665,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=(a2+a5);
   if (res[0]!=0) res[0][0]=a2;
   a0=(a0+a1);
-  a1=arg[1][11];
+  a1=arg[1][12];
   a2=arg[0][3];
   a1=(a1*a2);
   a4=(a4-a1);
@@ -690,7 +763,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_flight_fg:(x[4],pc[16])->(xdot[4],g[2]) */
+/* parkourbot_e_flight_fg:(x[4],pc[17])->(xdot[4],g[2]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -702,18 +775,18 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a0;
   a1=CLIMB_R(0.);
   if (res[0]!=0) res[0][2]=a1;
-  a1=arg[1][12];
-  if (res[0]!=0) res[0][3]=a1;
   a1=arg[1][13];
+  if (res[0]!=0) res[0][3]=a1;
+  a1=arg[1][14];
   a2=arg[0][0];
   a3=(a1-a2);
-  a4=arg[1][15];
+  a4=arg[1][16];
   a3=(a3+a4);
   if (res[1]!=0) res[1][0]=a3;
   a1=(a1+a2);
-  a2=arg[1][14];
+  a2=arg[1][15];
   a3=arg[1][7];
-  a4=arg[1][11];
+  a4=arg[1][12];
   a4=(a4*a0);
   a3=(a3-a4);
   a3=CLIMB_F(cos)(a3);
@@ -812,7 +885,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_flight_rates:(x[4],xdot[4],p[12])->(dg_dt[2]) */
+/* parkourbot_e_flight_rates:(x[4],xdot[4],p[13])->(dg_dt[2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -825,7 +898,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=arg[2][8];
   a1=(a1*a2);
   a2=arg[2][7];
-  a3=arg[2][11];
+  a3=arg[2][12];
   a4=arg[0][3];
   a4=(a3*a4);
   a2=(a2-a4);
@@ -928,7 +1001,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_rates_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_flight_times:(p[12])->(ts_tmax[2]) */
+/* parkourbot_e_flight_times:(p[13])->(ts_tmax[2]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1030,7 +1103,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_flight_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_pre:(p[12])->(c[4]) */
+/* parkourbot_e_stance_pre:(p[13])->(c[4]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1138,7 +1211,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_pre_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_stance_f:(x[6],pc[16])->(xdot[6]) */
+/* parkourbot_e_stance_f:(x[6],pc[17])->(xdot[6]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1150,13 +1223,13 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][1]=a1;
   a2=arg[1][5];
   a2=(a2*a0);
-  a3=arg[1][12];
+  a3=arg[1][13];
   a2=(a2-a3);
   a3=arg[1][3];
   a4=arg[0][0];
   a3=(a3*a4);
   a2=(a2+a3);
-  a3=arg[1][13];
+  a3=arg[1][14];
   a5=arg[0][1];
   a6=CLIMB_F(sin)(a5);
   a6=(a3*a6);
@@ -1180,7 +1253,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a5=CLIMB_F(cos)(a5);
   a3=(a3*a5);
   a2=(a2+a3);
-  a3=arg[1][14];
+  a3=arg[1][15];
   a3=(a3*a1);
   a3=(a3*a4);
   a3=(a3*a0);
@@ -1282,7 +1355,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_f_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_e_stance_jac:(x[6],p[12])->(df_dx[6x6]) */
+/* parkourbot_e_stance_jac:(x[6],p[13])->(df_dx[6x6]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1483,7 +1556,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_jac_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* parkourbot_e_stance_mass:(x[6],p[12])->(M[2x2]) */
+/* parkourbot_e_stance_mass:(x[6],p[13])->(M[2x2]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1588,12 +1661,12 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_mass_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_e_stance_guards:(x[6],p[12])->(g[4]) */
+/* parkourbot_e_stance_guards:(x[6],p[13])->(g[8]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2, a3, a4, a5;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=CLIMB_R(5.0000000000000003e-02);
   a1=arg[1][1];
   a0=(a0*a1);
@@ -1612,26 +1685,43 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][2]=a4;
   a4=arg[0][1];
   a5=CLIMB_F(cos)(a4);
-  a0=(a0*a5);
+  a6=(a0*a5);
   a1=(a3*a1);
-  a1=(a1*a5);
-  a0=(a0-a1);
+  a7=(a1*a5);
+  a6=(a6-a7);
   a3=(a3*a2);
-  a3=(a3*a5);
-  a0=(a0+a3);
-  a3=arg[1][6];
-  a5=arg[0][3];
-  a3=(a3*a5);
-  a3=(a3/a2);
+  a7=(a3*a5);
+  a6=(a6+a7);
+  a7=arg[1][6];
+  a8=arg[0][3];
+  a7=(a7*a8);
+  a7=(a7/a2);
   a4=CLIMB_F(sin)(a4);
+  a9=(a7*a4);
+  a6=(a6-a9);
+  a9=arg[1][9];
+  a9=(a9*a8);
+  a9=(a9*a2);
+  a2=(a9*a4);
+  a6=(a6-a2);
+  if (res[0]!=0) res[0][3]=a6;
+  a0=(a0*a4);
+  a1=(a1*a4);
+  a0=(a0-a1);
   a3=(a3*a4);
-  a0=(a0-a3);
-  a3=arg[1][9];
-  a3=(a3*a5);
-  a3=(a3*a2);
-  a3=(a3*a4);
-  a0=(a0-a3);
-  if (res[0]!=0) res[0][3]=a0;
+  a0=(a0+a3);
+  a7=(a7*a5);
+  a0=(a0+a7);
+  a9=(a9*a5);
+  a0=(a0+a9);
+  a9=arg[1][11];
+  a0=(a0/a9);
+  a9=(a6-a0);
+  if (res[0]!=0) res[0][4]=a9;
+  if (res[0]!=0) res[0][5]=a9;
+  a6=(a6+a0);
+  if (res[0]!=0) res[0][6]=a6;
+  if (res[0]!=0) res[0][7]=a6;
   return 0;
 }
 
@@ -1701,7 +1791,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_in(ca
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_guards_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -1722,7 +1812,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_guards_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_stance_fg:(x[6],pc[16])->(xdot[6],g[4]) */
+/* parkourbot_e_stance_fg:(x[6],pc[17])->(xdot[6],g[8]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1735,13 +1825,13 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][1]=a01;
   a02=arg[1][5];
   a02=(a02*a00);
-  a03=arg[1][12];
+  a03=arg[1][13];
   a04=(a02-a03);
   a05=arg[1][3];
   a06=arg[0][0];
   a07=(a05*a06);
   a04=(a04+a07);
-  a08=arg[1][13];
+  a08=arg[1][14];
   a09=arg[0][1];
   a10=CLIMB_F(sin)(a09);
   a11=(a08*a10);
@@ -1765,7 +1855,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=CLIMB_F(cos)(a09);
   a08=(a08*a09);
   a14=(a14+a08);
-  a08=arg[1][14];
+  a08=arg[1][15];
   a08=(a08*a01);
   a08=(a08*a06);
   a08=(a08*a00);
@@ -1777,7 +1867,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=CLIMB_R(0.);
   if (res[0]!=0) res[0][4]=a14;
   if (res[0]!=0) res[0][5]=a14;
-  a14=arg[1][15];
+  a14=arg[1][16];
   a14=(a14-a06);
   if (res[1]!=0) res[1][0]=a14;
   a14=arg[1][1];
@@ -1787,18 +1877,35 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(a05*a14);
   a05=(a02-a05);
   if (res[1]!=0) res[1][2]=a05;
-  a02=(a02*a09);
-  a03=(a03*a09);
-  a02=(a02-a03);
-  a07=(a07*a09);
-  a02=(a02+a07);
+  a05=(a02*a09);
+  a14=(a03*a09);
+  a05=(a05-a14);
+  a14=(a07*a09);
+  a05=(a05+a14);
   a04=(a04/a06);
-  a04=(a04*a10);
-  a02=(a02-a04);
+  a14=(a04*a10);
+  a05=(a05-a14);
   a12=(a12*a06);
-  a12=(a12*a10);
-  a02=(a02-a12);
-  if (res[1]!=0) res[1][3]=a02;
+  a06=(a12*a10);
+  a05=(a05-a06);
+  if (res[1]!=0) res[1][3]=a05;
+  a02=(a02*a10);
+  a03=(a03*a10);
+  a02=(a02-a03);
+  a07=(a07*a10);
+  a02=(a02+a07);
+  a04=(a04*a09);
+  a02=(a02+a04);
+  a12=(a12*a09);
+  a02=(a02+a12);
+  a12=arg[1][11];
+  a02=(a02/a12);
+  a12=(a05-a02);
+  if (res[1]!=0) res[1][4]=a12;
+  if (res[1]!=0) res[1][5]=a12;
+  a05=(a05+a02);
+  if (res[1]!=0) res[1][6]=a05;
+  if (res[1]!=0) res[1][7]=a05;
   return 0;
 }
 
@@ -1870,7 +1977,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_in(casadi
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_fg_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s6;
-    case 1: return casadi_s1;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -1891,13 +1998,14 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_fg_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_e_stance_rates:(x[6],xdot[6],p[12])->(dg_dt[4]) */
+/* parkourbot_e_stance_rates:(x[6],xdot[6],p[13])->(dg_dt[8]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
   a00=arg[1][0];
   a01=(-a00);
   if (res[0]!=0) res[0][0]=a01;
@@ -1917,42 +2025,114 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a08=(a06/a07);
   a09=arg[0][1];
   a10=CLIMB_F(sin)(a09);
-  a08=(a08*a10);
-  a11=arg[2][9];
-  a05=(a11*a05);
-  a12=(a05*a10);
-  a08=(a08-a12);
+  a11=(a08*a10);
+  a12=arg[2][9];
+  a05=(a12*a05);
+  a13=(a05*a10);
+  a14=(a11-a13);
   a09=CLIMB_F(cos)(a09);
-  a12=(a01*a09);
-  a08=(a08+a12);
-  a08=(a08*a00);
-  a05=(a05*a07);
-  a05=(a05+a06);
-  a05=(a09*a05);
-  a06=(a01*a07);
-  a00=arg[2][1];
-  a01=(a01*a00);
-  a06=(a06-a01);
-  a01=arg[0][2];
-  a01=(a03*a01);
-  a06=(a06+a01);
-  a06=(a10*a06);
-  a05=(a05+a06);
-  a06=arg[1][1];
-  a05=(a05*a06);
-  a08=(a08-a05);
-  a03=(a03*a09);
+  a15=(a01*a09);
+  a14=(a14+a15);
+  a14=(a14*a00);
+  a16=(a05*a07);
+  a17=(a16+a06);
+  a17=(a09*a17);
+  a18=(a01*a07);
+  a19=arg[2][1];
+  a19=(a01*a19);
+  a20=(a18-a19);
+  a21=arg[0][2];
+  a21=(a03*a21);
+  a20=(a20+a21);
+  a20=(a10*a20);
+  a17=(a17+a20);
+  a20=arg[1][1];
+  a17=(a17*a20);
+  a14=(a14-a17);
+  a17=(a03*a09);
+  a22=(a17*a04);
+  a14=(a14+a22);
+  a22=(a07*a10);
+  a22=(a12*a22);
+  a23=(a10/a07);
+  a23=(a02*a23);
+  a24=(a22+a23);
+  a25=arg[1][3];
+  a24=(a24*a25);
+  a14=(a14-a24);
+  if (res[0]!=0) res[0][3]=a14;
+  a14=arg[2][11];
+  a24=(a09/a14);
+  a08=(a08*a24);
+  a05=(a05*a24);
+  a26=(a08-a05);
+  a27=(a10/a14);
+  a01=(a01*a27);
+  a26=(a26-a01);
+  a26=(a26-a13);
+  a26=(a26+a11);
+  a26=(a26+a15);
+  a26=(a26*a00);
+  a28=(a19/a14);
+  a29=(a18/a14);
+  a30=(a28-a29);
+  a31=(a21/a14);
+  a30=(a30-a31);
+  a30=(a30-a16);
+  a30=(a30-a06);
+  a30=(a09*a30);
+  a32=(a16/a14);
+  a14=(a06/a14);
+  a32=(a32+a14);
+  a14=(a18-a32);
+  a14=(a14-a19);
+  a14=(a14+a21);
+  a14=(a10*a14);
+  a30=(a30-a14);
+  a30=(a30*a20);
+  a26=(a26+a30);
+  a03=(a03*a27);
+  a27=(a17-a03);
+  a27=(a27*a04);
+  a26=(a26+a27);
+  a27=(a07*a24);
+  a12=(a12*a27);
+  a24=(a24/a07);
+  a02=(a02*a24);
+  a12=(a12+a02);
+  a02=(a12+a22);
+  a02=(a02+a23);
+  a02=(a02*a25);
+  a26=(a26-a02);
+  if (res[0]!=0) res[0][4]=a26;
+  if (res[0]!=0) res[0][5]=a26;
+  a05=(a05-a08);
+  a05=(a05+a01);
+  a05=(a05-a13);
+  a05=(a05+a11);
+  a05=(a05+a15);
+  a05=(a05*a00);
+  a29=(a29-a28);
+  a29=(a29+a31);
+  a29=(a29-a16);
+  a29=(a29-a06);
+  a09=(a09*a29);
+  a32=(a32+a18);
+  a32=(a32-a19);
+  a32=(a32+a21);
+  a10=(a10*a32);
+  a09=(a09-a10);
+  a09=(a09*a20);
+  a05=(a05+a09);
+  a03=(a03+a17);
   a03=(a03*a04);
-  a08=(a08+a03);
-  a03=(a07*a10);
-  a11=(a11*a03);
-  a10=(a10/a07);
-  a02=(a02*a10);
-  a11=(a11+a02);
-  a02=arg[1][3];
-  a11=(a11*a02);
-  a08=(a08-a11);
-  if (res[0]!=0) res[0][3]=a08;
+  a05=(a05+a03);
+  a12=(a12-a22);
+  a12=(a12-a23);
+  a12=(a12*a25);
+  a05=(a05+a12);
+  if (res[0]!=0) res[0][6]=a05;
+  if (res[0]!=0) res[0][7]=a05;
   return 0;
 }
 
@@ -2024,7 +2204,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_rates_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_rates_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2045,7 +2225,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_rates_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_times:(p[12])->(ts_tmax[2]) */
+/* parkourbot_e_stance_times:(p[13])->(ts_tmax[2]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2151,7 +2331,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_times_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_e_stance_contact:(x[6],p[12])->(nt[2]) */
+/* parkourbot_e_stance_contact:(x[6],p[13])->(nt[2]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -2285,27 +2465,208 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_contact_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_e_stance_enabled:(x[6],p[12])->(enabled[4]) */
+/* parkourbot_e_stance_enabled:(x[6],p[13])->(enabled[8]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real a0, a1, a2;
-  a0=CLIMB_R(1.);
-  if (res[0]!=0) res[0][0]=a0;
-  a0=CLIMB_R(5.0000000000000000e-01);
-  a1=arg[1][10];
-  a0=(a0-a1);
-  if (res[0]!=0) res[0][1]=a0;
-  a0=-CLIMB_R(1.5000000000000000e+00);
-  a0=(a0+a1);
-  if (res[0]!=0) res[0][2]=a0;
-  a0=-CLIMB_R(5.0000000000000000e-01);
-  a0=(a0+a1);
-  a2=CLIMB_R(1.5000000000000000e+00);
-  a2=(a2-a1);
-  a0=casadi_fmin(a0,a2);
-  if (res[0]!=0) res[0][3]=a0;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41;
+  a00=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=CLIMB_R(5.0000000000000000e-01);
+  a02=arg[1][10];
+  a01=(a01-a02);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=-CLIMB_R(1.5000000000000000e+00);
+  a01=(a01+a02);
+  if (res[0]!=0) res[0][2]=a01;
+  a01=-CLIMB_R(5.0000000000000000e-01);
+  a01=(a01+a02);
+  a03=CLIMB_R(1.5000000000000000e+00);
+  a03=(a03-a02);
+  a01=casadi_fmin(a01,a03);
+  if (res[0]!=0) res[0][3]=a01;
+  a01=arg[1][11];
+  a03=(CLIMB_R(1.)/a01);
+  a02=arg[1][9];
+  a04=arg[0][1];
+  a05=CLIMB_F(cos)(a04);
+  a06=casadi_sq(a05);
+  a07=(a02*a06);
+  a08=arg[1][5];
+  a04=CLIMB_F(sin)(a04);
+  a09=casadi_sq(a04);
+  a09=(a08*a09);
+  a07=(a07+a09);
+  a09=arg[1][6];
+  a10=arg[0][0];
+  a11=casadi_sq(a10);
+  a12=(a09/a11);
+  a06=(a12*a06);
+  a07=(a07+a06);
+  a07=(a07/a01);
+  a06=(a02*a04);
+  a06=(a06*a05);
+  a13=(a07+a06);
+  a14=(a08*a04);
+  a14=(a14*a05);
+  a13=(a13-a14);
+  a12=(a12*a04);
+  a12=(a12*a05);
+  a13=(a13+a12);
+  a15=casadi_fmin(a03,a13);
+  a16=CLIMB_R(1.0000000000000001e-09);
+  a17=arg[1][0];
+  a18=arg[1][3];
+  a19=(a17/a18);
+  a19=CLIMB_F(sqrt)(a19);
+  a16=(a16*a19);
+  a19=arg[0][3];
+  a20=(a09*a19);
+  a21=(a02*a19);
+  a22=(a21*a11);
+  a22=(a20+a22);
+  a23=arg[1][4];
+  a23=(a23*a17);
+  a24=(a23*a10);
+  a24=(a24*a05);
+  a22=(a22+a24);
+  a24=CLIMB_R(2.);
+  a24=(a24*a17);
+  a24=(a24*a19);
+  a24=(a24*a10);
+  a25=arg[0][2];
+  a24=(a24*a25);
+  a22=(a22+a24);
+  a24=(a17*a11);
+  a22=(a22/a24);
+  a09=(a09/a10);
+  a24=(a09*a05);
+  a02=(a02*a10);
+  a26=(a02*a05);
+  a24=(a24+a26);
+  a24=(a24/a01);
+  a09=(a09*a04);
+  a26=(a24+a09);
+  a02=(a02*a04);
+  a26=(a26+a02);
+  a26=(a22*a26);
+  a27=arg[1][1];
+  a27=(a18*a27);
+  a28=(a27*a04);
+  a29=(a08*a25);
+  a30=(a29*a05);
+  a31=(a27*a05);
+  a32=(a30-a31);
+  a33=(a18*a10);
+  a34=(a33*a05);
+  a32=(a32+a34);
+  a35=(a20/a10);
+  a36=(a35*a04);
+  a32=(a32-a36);
+  a37=(a21*a10);
+  a38=(a37*a04);
+  a32=(a32-a38);
+  a32=(a32/a01);
+  a39=(a29*a04);
+  a40=(a32+a39);
+  a40=(a28-a40);
+  a41=(a33*a04);
+  a40=(a40-a41);
+  a35=(a35*a05);
+  a40=(a40-a35);
+  a37=(a37*a05);
+  a40=(a40-a37);
+  a40=(a19*a40);
+  a26=(a26+a40);
+  a29=(a29-a27);
+  a29=(a29+a33);
+  a23=(a23*a04);
+  a29=(a29+a23);
+  a23=casadi_sq(a19);
+  a23=(a17*a23);
+  a23=(a23*a10);
+  a29=(a29-a23);
+  a29=(a29/a17);
+  a17=(a08*a05);
+  a08=(a08/a01);
+  a08=(a08*a04);
+  a23=(a17-a08);
+  a23=(a29*a23);
+  a26=(a26-a23);
+  a23=(a18*a05);
+  a18=(a18*a04);
+  a10=(a21*a05);
+  a18=(a18+a10);
+  a20=(a20/a11);
+  a05=(a20*a05);
+  a18=(a18-a05);
+  a18=(a18/a01);
+  a05=(a23-a18);
+  a21=(a21*a04);
+  a05=(a05-a21);
+  a20=(a20*a04);
+  a05=(a05+a20);
+  a05=(a25*a05);
+  a26=(a26+a05);
+  a26=(a16*a26);
+  a05=(a39-a28);
+  a05=(a05+a41);
+  a05=(a05+a35);
+  a05=(a05+a37);
+  a05=(a05/a01);
+  a26=(a26-a05);
+  a26=(a26+a30);
+  a26=(a26-a31);
+  a26=(a26+a34);
+  a26=(a26-a36);
+  a26=(a26-a38);
+  a15=casadi_fmin(a15,a26);
+  if (res[0]!=0) res[0][4]=a15;
+  a13=casadi_sign(a13);
+  a13=(a00-a13);
+  a13=casadi_fmin(a03,a13);
+  a13=casadi_fmin(a13,a26);
+  if (res[0]!=0) res[0][5]=a13;
+  a07=(a07-a06);
+  a07=(a07+a14);
+  a07=(a07-a12);
+  a12=casadi_fmin(a03,a07);
+  a32=(a32-a39);
+  a32=(a32+a28);
+  a32=(a32-a41);
+  a32=(a32-a35);
+  a32=(a32-a37);
+  a19=(a19*a32);
+  a24=(a24-a09);
+  a24=(a24-a02);
+  a22=(a22*a24);
+  a19=(a19-a22);
+  a17=(a17+a08);
+  a29=(a29*a17);
+  a19=(a19-a29);
+  a23=(a23+a18);
+  a23=(a23-a21);
+  a23=(a23+a20);
+  a25=(a25*a23);
+  a19=(a19+a25);
+  a16=(a16*a19);
+  a05=(a05+a16);
+  a05=(a05+a30);
+  a05=(a05-a31);
+  a05=(a05+a34);
+  a05=(a05-a36);
+  a05=(a05-a38);
+  a12=casadi_fmin(a12,a05);
+  if (res[0]!=0) res[0][6]=a12;
+  a07=casadi_sign(a07);
+  a00=(a00-a07);
+  a03=casadi_fmin(a03,a00);
+  a03=casadi_fmin(a03,a05);
+  if (res[0]!=0) res[0][7]=a03;
   return 0;
 }
 
@@ -2375,7 +2736,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_enabled_sparsity_in(c
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_enabled_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s8;
     default: return 0;
   }
 }
@@ -2396,8 +2757,5712 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_stance_enabled_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_e_guard_collapse_jac:(x[6],p[12])->(dg_dx[1x6]) */
+/* parkourbot_e_stance_slip_pos_pre:(p[13])->(c[3]) */
 static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0][3];
+  a1=arg[0][1];
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][4];
+  a2=arg[0][0];
+  a0=(a0*a2);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=CLIMB_R(5.0000000000000003e-02);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][2]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f18(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_pre_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_pre_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_pre_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_pre_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_pre_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_pre_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_pre_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_pre_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_pre_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_pos_pre_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_pre_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_pre_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_pre_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_pre_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_pos_f:(x[6],pc[16])->(xdot[6]) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[0][2];
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0][3];
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[1][3];
+  a03=arg[0][0];
+  a04=arg[0][4];
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=arg[1][9];
+  a06=arg[0][1];
+  a07=arg[0][5];
+  a06=(a06-a07);
+  a07=(a05*a06);
+  a08=(a01*a03);
+  a09=casadi_sq(a03);
+  a10=casadi_sq(a06);
+  a11=(a09+a10);
+  a08=(a08/a11);
+  a12=(a00*a06);
+  a12=(a12/a11);
+  a08=(a08-a12);
+  a13=(a07*a08);
+  a02=(a02*a06);
+  a14=(a05*a03);
+  a15=(a14*a08);
+  a15=(a02+a15);
+  a16=arg[1][6];
+  a17=(a16*a03);
+  a18=(a17*a08);
+  a18=(a18/a11);
+  a15=(a15+a18);
+  a18=arg[1][5];
+  a19=(a18*a06);
+  a00=(a00*a03);
+  a20=CLIMB_F(sqrt)(a11);
+  a00=(a00/a20);
+  a21=(a01*a06);
+  a21=(a21/a20);
+  a21=(a00+a21);
+  a22=(a19*a21);
+  a22=(a22/a20);
+  a15=(a15+a22);
+  a22=arg[1][13];
+  a23=(a22*a06);
+  a23=(a23/a20);
+  a15=(a15-a23);
+  a24=arg[1][11];
+  a15=(a15/a24);
+  a15=(a04+a15);
+  a13=(a13-a15);
+  a15=(a16*a06);
+  a08=(a15*a08);
+  a08=(a08/a11);
+  a13=(a13+a08);
+  a08=(a18*a03);
+  a21=(a08*a21);
+  a21=(a21/a20);
+  a13=(a13-a21);
+  a22=(a22*a03);
+  a22=(a22/a20);
+  a13=(a13+a22);
+  a21=(a17*a06);
+  a25=casadi_sq(a11);
+  a21=(a21/a25);
+  a16=(a16*a09);
+  a16=(a16/a25);
+  a05=(a05*a09);
+  a05=(a05/a11);
+  a16=(a16+a05);
+  a18=(a18*a10);
+  a18=(a18/a11);
+  a16=(a16+a18);
+  a16=(a16/a24);
+  a21=(a21-a16);
+  a16=(a14*a06);
+  a16=(a16/a11);
+  a21=(a21+a16);
+  a16=(a08*a06);
+  a16=(a16/a11);
+  a21=(a21-a16);
+  a13=(a13/a21);
+  a01=(a01-a13);
+  a03=(a03*a01);
+  a03=(a03/a11);
+  a03=(a03-a12);
+  a07=(a07*a03);
+  a04=(a04-a07);
+  a15=(a15*a03);
+  a15=(a15/a11);
+  a04=(a04-a15);
+  a06=(a06*a01);
+  a06=(a06/a20);
+  a00=(a00+a06);
+  a08=(a08*a00);
+  a08=(a08/a20);
+  a04=(a04+a08);
+  a04=(a04-a22);
+  a22=arg[1][0];
+  a04=(a04/a22);
+  a04=(-a04);
+  if (res[0]!=0) res[0][2]=a04;
+  a04=arg[1][14];
+  a04=(a04+a02);
+  a14=(a14*a03);
+  a04=(a04+a14);
+  a17=(a17*a03);
+  a17=(a17/a11);
+  a04=(a04+a17);
+  a19=(a19*a00);
+  a19=(a19/a20);
+  a04=(a04+a19);
+  a04=(a04-a23);
+  a04=(a04/a22);
+  a04=(-a04);
+  if (res[0]!=0) res[0][3]=a04;
+  a04=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a04;
+  if (res[0]!=0) res[0][5]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f19(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_f_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_f_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_f_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_f_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_f_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_f_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_f_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_f_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_f_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_pos_f_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_f_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "pc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_f_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_f_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_f_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_f_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_pos_jac:(x[6],p[13])->(df_dx[6x6]) */
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  casadi_real a84, a85, a86, a87, a88, a89;
+  a00=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[1][3];
+  a02=arg[1][9];
+  a03=arg[0][1];
+  a04=arg[0][5];
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=arg[0][3];
+  a06=arg[0][0];
+  a07=arg[0][4];
+  a06=(a06-a07);
+  a07=(a05*a06);
+  a08=casadi_sq(a06);
+  a09=casadi_sq(a03);
+  a10=(a08+a09);
+  a07=(a07/a10);
+  a11=arg[0][2];
+  a12=(a11*a03);
+  a12=(a12/a10);
+  a13=(a07-a12);
+  a14=(a04*a13);
+  a15=(a01*a06);
+  a16=(a01*a03);
+  a17=(a02*a06);
+  a18=(a17*a13);
+  a16=(a16+a18);
+  a18=arg[1][6];
+  a19=(a18*a06);
+  a20=(a19*a13);
+  a20=(a20/a10);
+  a16=(a16+a20);
+  a21=arg[1][5];
+  a22=(a21*a03);
+  a23=(a11*a06);
+  a24=CLIMB_F(sqrt)(a10);
+  a23=(a23/a24);
+  a25=(a05*a03);
+  a25=(a25/a24);
+  a26=(a23+a25);
+  a27=(a22*a26);
+  a27=(a27/a24);
+  a16=(a16+a27);
+  a28=arg[1][1];
+  a28=(a01*a28);
+  a29=(a28*a03);
+  a29=(a29/a24);
+  a16=(a16-a29);
+  a30=arg[1][11];
+  a16=(a16/a30);
+  a15=(a15+a16);
+  a14=(a14-a15);
+  a15=(a18*a03);
+  a16=(a15*a13);
+  a16=(a16/a10);
+  a14=(a14+a16);
+  a31=(a21*a06);
+  a32=(a31*a26);
+  a32=(a32/a24);
+  a14=(a14-a32);
+  a33=(a28*a06);
+  a33=(a33/a24);
+  a14=(a14+a33);
+  a34=(a19*a03);
+  a35=casadi_sq(a10);
+  a34=(a34/a35);
+  a36=(a18*a08);
+  a36=(a36/a35);
+  a08=(a02*a08);
+  a08=(a08/a10);
+  a37=(a36+a08);
+  a09=(a21*a09);
+  a09=(a09/a10);
+  a37=(a37+a09);
+  a37=(a37/a30);
+  a37=(a34-a37);
+  a38=(a17*a03);
+  a38=(a38/a10);
+  a37=(a37+a38);
+  a39=(a31*a03);
+  a39=(a39/a10);
+  a37=(a37-a39);
+  a14=(a14/a37);
+  a40=(a05-a14);
+  a41=(a05/a10);
+  a07=(a07/a10);
+  a42=(a06+a06);
+  a43=(a07*a42);
+  a44=(a41-a43);
+  a45=(a12/a10);
+  a46=(a45*a42);
+  a44=(a44+a46);
+  a47=(a04*a44);
+  a48=(a13*a02);
+  a49=(a17*a44);
+  a49=(a48+a49);
+  a13=(a13*a18);
+  a50=(a19*a44);
+  a50=(a13+a50);
+  a50=(a50/a10);
+  a20=(a20/a10);
+  a51=(a20*a42);
+  a50=(a50-a51);
+  a49=(a49+a50);
+  a50=(a11/a24);
+  a52=(a23/a24);
+  a53=(a06/a24);
+  a54=(a52*a53);
+  a55=(a50-a54);
+  a25=(a25/a24);
+  a56=(a25*a53);
+  a57=(a55-a56);
+  a58=(a22*a57);
+  a58=(a58/a24);
+  a27=(a27/a24);
+  a59=(a27*a53);
+  a58=(a58-a59);
+  a49=(a49+a58);
+  a29=(a29/a24);
+  a58=(a29*a53);
+  a49=(a49+a58);
+  a49=(a49/a30);
+  a49=(a01+a49);
+  a47=(a47-a49);
+  a44=(a15*a44);
+  a44=(a44/a10);
+  a16=(a16/a10);
+  a49=(a16*a42);
+  a44=(a44-a49);
+  a47=(a47+a44);
+  a26=(a26*a21);
+  a57=(a31*a57);
+  a57=(a26+a57);
+  a57=(a57/a24);
+  a32=(a32/a24);
+  a44=(a32*a53);
+  a57=(a57-a44);
+  a47=(a47-a57);
+  a28=(a28/a24);
+  a33=(a33/a24);
+  a57=(a33*a53);
+  a60=(a28-a57);
+  a47=(a47+a60);
+  a47=(a47/a37);
+  a14=(a14/a37);
+  a61=(a03*a18);
+  a61=(a61/a35);
+  a34=(a34/a35);
+  a62=(a10+a10);
+  a63=(a62*a42);
+  a64=(a34*a63);
+  a65=(a61-a64);
+  a66=(a18*a42);
+  a66=(a66/a35);
+  a36=(a36/a35);
+  a63=(a36*a63);
+  a67=(a66-a63);
+  a68=(a02*a42);
+  a68=(a68/a10);
+  a08=(a08/a10);
+  a69=(a08*a42);
+  a70=(a68-a69);
+  a67=(a67+a70);
+  a09=(a09/a10);
+  a70=(a09*a42);
+  a67=(a67-a70);
+  a67=(a67/a30);
+  a65=(a65-a67);
+  a67=(a03*a02);
+  a67=(a67/a10);
+  a38=(a38/a10);
+  a71=(a38*a42);
+  a72=(a67-a71);
+  a65=(a65+a72);
+  a72=(a03*a21);
+  a72=(a72/a10);
+  a39=(a39/a10);
+  a73=(a39*a42);
+  a74=(a72-a73);
+  a65=(a65-a74);
+  a65=(a14*a65);
+  a47=(a47-a65);
+  a65=(a06*a47);
+  a65=(a40-a65);
+  a65=(a65/a10);
+  a74=(a06*a40);
+  a74=(a74/a10);
+  a75=(a74/a10);
+  a76=(a75*a42);
+  a65=(a65-a76);
+  a65=(a65+a46);
+  a77=(a04*a65);
+  a77=(a01-a77);
+  a78=(a15*a65);
+  a78=(a78/a10);
+  a74=(a74-a12);
+  a12=(a15*a74);
+  a12=(a12/a10);
+  a12=(a12/a10);
+  a79=(a12*a42);
+  a78=(a78-a79);
+  a77=(a77-a78);
+  a78=(a03*a40);
+  a78=(a78/a24);
+  a23=(a23+a78);
+  a80=(a23*a21);
+  a81=(a03*a47);
+  a81=(a81/a24);
+  a78=(a78/a24);
+  a82=(a78*a53);
+  a81=(a81+a82);
+  a55=(a55-a81);
+  a81=(a31*a55);
+  a81=(a80+a81);
+  a81=(a81/a24);
+  a83=(a31*a23);
+  a83=(a83/a24);
+  a83=(a83/a24);
+  a84=(a83*a53);
+  a81=(a81-a84);
+  a77=(a77+a81);
+  a77=(a77-a60);
+  a60=arg[1][0];
+  a77=(a77/a60);
+  a77=(-a77);
+  if (res[0]!=0) res[0][2]=a77;
+  a02=(a74*a02);
+  a77=(a17*a65);
+  a77=(a02+a77);
+  a18=(a74*a18);
+  a65=(a19*a65);
+  a65=(a18+a65);
+  a65=(a65/a10);
+  a74=(a19*a74);
+  a74=(a74/a10);
+  a74=(a74/a10);
+  a42=(a74*a42);
+  a65=(a65-a42);
+  a77=(a77+a65);
+  a55=(a22*a55);
+  a55=(a55/a24);
+  a23=(a22*a23);
+  a23=(a23/a24);
+  a23=(a23/a24);
+  a65=(a23*a53);
+  a55=(a55-a65);
+  a77=(a77+a55);
+  a77=(a77+a58);
+  a77=(a77/a60);
+  a77=(-a77);
+  if (res[0]!=0) res[0][3]=a77;
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a47;
+  if (res[0]!=0) res[0][6]=a00;
+  if (res[0]!=0) res[0][7]=a00;
+  a47=(a03+a03);
+  a07=(a07*a47);
+  a11=(a11/a10);
+  a45=(a45*a47);
+  a77=(a11-a45);
+  a55=(a07+a77);
+  a81=(a04*a55);
+  a81=(a48-a81);
+  a85=(a17*a55);
+  a85=(a01-a85);
+  a86=(a19*a55);
+  a86=(a86/a10);
+  a20=(a20*a47);
+  a86=(a86+a20);
+  a85=(a85-a86);
+  a05=(a05/a24);
+  a86=(a03/a24);
+  a25=(a25*a86);
+  a87=(a05-a25);
+  a52=(a52*a86);
+  a87=(a87-a52);
+  a88=(a22*a87);
+  a88=(a26+a88);
+  a88=(a88/a24);
+  a27=(a27*a86);
+  a88=(a88-a27);
+  a85=(a85+a88);
+  a29=(a29*a86);
+  a88=(a28-a29);
+  a85=(a85-a88);
+  a85=(a85/a30);
+  a81=(a81-a85);
+  a55=(a15*a55);
+  a55=(a13-a55);
+  a55=(a55/a10);
+  a16=(a16*a47);
+  a55=(a55-a16);
+  a81=(a81+a55);
+  a87=(a31*a87);
+  a87=(a87/a24);
+  a32=(a32*a86);
+  a87=(a87-a32);
+  a81=(a81-a87);
+  a33=(a33*a86);
+  a81=(a81-a33);
+  a81=(a81/a37);
+  a35=(a19/a35);
+  a62=(a62*a47);
+  a34=(a34*a62);
+  a87=(a35-a34);
+  a21=(a21*a47);
+  a21=(a21/a10);
+  a09=(a09*a47);
+  a55=(a21-a09);
+  a36=(a36*a62);
+  a08=(a08*a47);
+  a36=(a36+a08);
+  a55=(a55-a36);
+  a55=(a55/a30);
+  a87=(a87-a55);
+  a55=(a17/a10);
+  a38=(a38*a47);
+  a08=(a55-a38);
+  a87=(a87+a08);
+  a08=(a31/a10);
+  a39=(a39*a47);
+  a62=(a08-a39);
+  a87=(a87-a62);
+  a87=(a14*a87);
+  a81=(a81-a87);
+  a87=(a03*a81);
+  a87=(a40-a87);
+  a87=(a87/a24);
+  a78=(a78*a86);
+  a87=(a87-a78);
+  a87=(a87-a52);
+  a62=(a31*a87);
+  a62=(a62/a24);
+  a83=(a83*a86);
+  a62=(a62-a83);
+  a85=(a06*a81);
+  a85=(a85/a10);
+  a75=(a75*a47);
+  a85=(a85+a75);
+  a85=(a85+a77);
+  a77=(a04*a85);
+  a77=(a02-a77);
+  a89=(a15*a85);
+  a89=(a18-a89);
+  a89=(a89/a10);
+  a12=(a12*a47);
+  a89=(a89-a12);
+  a77=(a77+a89);
+  a62=(a62-a77);
+  a62=(a62+a33);
+  a62=(a62/a60);
+  a62=(-a62);
+  if (res[0]!=0) res[0][8]=a62;
+  a62=(a17*a85);
+  a62=(a01-a62);
+  a85=(a19*a85);
+  a85=(a85/a10);
+  a74=(a74*a47);
+  a85=(a85+a74);
+  a62=(a62-a85);
+  a87=(a22*a87);
+  a87=(a80+a87);
+  a87=(a87/a24);
+  a23=(a23*a86);
+  a87=(a87-a23);
+  a62=(a62+a87);
+  a62=(a62-a88);
+  a62=(a62/a60);
+  a62=(-a62);
+  if (res[0]!=0) res[0][9]=a62;
+  if (res[0]!=0) res[0][10]=a00;
+  if (res[0]!=0) res[0][11]=a81;
+  a81=CLIMB_R(1.);
+  if (res[0]!=0) res[0][12]=a81;
+  if (res[0]!=0) res[0][13]=a00;
+  a62=(a03/a10);
+  a88=(a04*a62);
+  a87=(a22*a53);
+  a87=(a87/a24);
+  a85=(a17*a62);
+  a47=(a19*a62);
+  a47=(a47/a10);
+  a85=(a85+a47);
+  a87=(a87-a85);
+  a87=(a87/a30);
+  a88=(a88+a87);
+  a87=(a15*a62);
+  a87=(a87/a10);
+  a88=(a88+a87);
+  a87=(a31*a53);
+  a87=(a87/a24);
+  a88=(a88+a87);
+  a88=(a88/a37);
+  a87=(a03*a88);
+  a87=(a87/a24);
+  a53=(a53+a87);
+  a87=(a31*a53);
+  a87=(a87/a24);
+  a85=(a06*a88);
+  a85=(a85/a10);
+  a85=(a85-a62);
+  a62=(a04*a85);
+  a47=(a15*a85);
+  a47=(a47/a10);
+  a62=(a62+a47);
+  a87=(a87-a62);
+  a87=(a87/a60);
+  a87=(-a87);
+  if (res[0]!=0) res[0][14]=a87;
+  a87=(a17*a85);
+  a85=(a19*a85);
+  a85=(a85/a10);
+  a87=(a87+a85);
+  a53=(a22*a53);
+  a53=(a53/a24);
+  a87=(a87+a53);
+  a87=(a87/a60);
+  a87=(-a87);
+  if (res[0]!=0) res[0][15]=a87;
+  if (res[0]!=0) res[0][16]=a00;
+  a88=(-a88);
+  if (res[0]!=0) res[0][17]=a88;
+  if (res[0]!=0) res[0][18]=a00;
+  if (res[0]!=0) res[0][19]=a81;
+  a88=(a06/a10);
+  a87=(a04*a88);
+  a53=(a17*a88);
+  a85=(a19*a88);
+  a85=(a85/a10);
+  a53=(a53+a85);
+  a85=(a22*a86);
+  a85=(a85/a24);
+  a53=(a53+a85);
+  a53=(a53/a30);
+  a87=(a87-a53);
+  a88=(a15*a88);
+  a88=(a88/a10);
+  a87=(a87+a88);
+  a86=(a31*a86);
+  a86=(a86/a24);
+  a87=(a87-a86);
+  a87=(a87/a37);
+  a81=(a81-a87);
+  a86=(a03*a81);
+  a86=(a86/a24);
+  a88=(a31*a86);
+  a88=(a88/a24);
+  a81=(a06*a81);
+  a81=(a81/a10);
+  a53=(a04*a81);
+  a85=(a15*a81);
+  a85=(a85/a10);
+  a53=(a53+a85);
+  a88=(a88-a53);
+  a88=(a88/a60);
+  a88=(-a88);
+  if (res[0]!=0) res[0][20]=a88;
+  a88=(a17*a81);
+  a81=(a19*a81);
+  a81=(a81/a10);
+  a88=(a88+a81);
+  a86=(a22*a86);
+  a86=(a86/a24);
+  a88=(a88+a86);
+  a88=(a88/a60);
+  a88=(-a88);
+  if (res[0]!=0) res[0][21]=a88;
+  if (res[0]!=0) res[0][22]=a00;
+  if (res[0]!=0) res[0][23]=a87;
+  if (res[0]!=0) res[0][24]=a00;
+  if (res[0]!=0) res[0][25]=a00;
+  a54=(a54-a50);
+  a43=(a43-a41);
+  a43=(a43-a46);
+  a41=(a04*a43);
+  a50=(a17*a43);
+  a50=(a50-a48);
+  a87=(a19*a43);
+  a87=(a87-a13);
+  a87=(a87/a10);
+  a87=(a87+a51);
+  a50=(a50+a87);
+  a56=(a54+a56);
+  a87=(a22*a56);
+  a87=(a87/a24);
+  a87=(a87+a59);
+  a50=(a50+a87);
+  a50=(a50-a58);
+  a50=(a50/a30);
+  a50=(a50-a01);
+  a41=(a41-a50);
+  a43=(a15*a43);
+  a43=(a43/a10);
+  a43=(a43+a49);
+  a41=(a41+a43);
+  a56=(a31*a56);
+  a56=(a56-a26);
+  a56=(a56/a24);
+  a56=(a56+a44);
+  a41=(a41-a56);
+  a57=(a57-a28);
+  a41=(a41+a57);
+  a41=(a41/a37);
+  a64=(a64-a61);
+  a63=(a63-a66);
+  a69=(a69-a68);
+  a63=(a63+a69);
+  a63=(a63+a70);
+  a63=(a63/a30);
+  a64=(a64-a63);
+  a71=(a71-a67);
+  a64=(a64+a71);
+  a73=(a73-a72);
+  a64=(a64-a73);
+  a64=(a14*a64);
+  a41=(a41-a64);
+  a64=(a03*a41);
+  a64=(a64/a24);
+  a82=(a82-a64);
+  a54=(a54+a82);
+  a82=(a31*a54);
+  a82=(a82-a80);
+  a82=(a82/a24);
+  a82=(a82+a84);
+  a84=(a06*a41);
+  a84=(a40+a84);
+  a84=(a84/a10);
+  a76=(a76-a84);
+  a76=(a76-a46);
+  a46=(a04*a76);
+  a46=(a01+a46);
+  a84=(a15*a76);
+  a84=(a84/a10);
+  a84=(a84+a79);
+  a46=(a46+a84);
+  a82=(a82-a46);
+  a82=(a82-a57);
+  a82=(a82/a60);
+  a82=(-a82);
+  if (res[0]!=0) res[0][26]=a82;
+  a82=(a17*a76);
+  a82=(a82-a02);
+  a76=(a19*a76);
+  a76=(a76-a18);
+  a76=(a76/a10);
+  a76=(a76+a42);
+  a82=(a82+a76);
+  a54=(a22*a54);
+  a54=(a54/a24);
+  a54=(a54+a65);
+  a82=(a82+a54);
+  a82=(a82-a58);
+  a82=(a82/a60);
+  a82=(-a82);
+  if (res[0]!=0) res[0][27]=a82;
+  if (res[0]!=0) res[0][28]=a00;
+  if (res[0]!=0) res[0][29]=a41;
+  if (res[0]!=0) res[0][30]=a00;
+  if (res[0]!=0) res[0][31]=a00;
+  a45=(a45-a11);
+  a07=(a07-a45);
+  a11=(a04*a07);
+  a11=(a11-a48);
+  a48=(a17*a07);
+  a48=(a48-a01);
+  a41=(a19*a07);
+  a41=(a41/a10);
+  a41=(a41+a20);
+  a48=(a48+a41);
+  a25=(a25-a05);
+  a25=(a52+a25);
+  a05=(a22*a25);
+  a05=(a05-a26);
+  a05=(a05/a24);
+  a05=(a05+a27);
+  a48=(a48+a05);
+  a29=(a29-a28);
+  a48=(a48-a29);
+  a48=(a48/a30);
+  a11=(a11-a48);
+  a07=(a15*a07);
+  a07=(a07-a13);
+  a07=(a07/a10);
+  a07=(a07+a16);
+  a11=(a11+a07);
+  a25=(a31*a25);
+  a25=(a25/a24);
+  a25=(a25+a32);
+  a11=(a11-a25);
+  a11=(a11+a33);
+  a11=(a11/a37);
+  a34=(a34-a35);
+  a09=(a09-a21);
+  a36=(a36+a09);
+  a36=(a36/a30);
+  a34=(a34-a36);
+  a38=(a38-a55);
+  a34=(a34+a38);
+  a39=(a39-a08);
+  a34=(a34-a39);
+  a14=(a14*a34);
+  a11=(a11-a14);
+  a03=(a03*a11);
+  a40=(a40+a03);
+  a40=(a40/a24);
+  a78=(a78-a40);
+  a52=(a52+a78);
+  a31=(a31*a52);
+  a31=(a31/a24);
+  a31=(a31+a83);
+  a06=(a06*a11);
+  a06=(a06/a10);
+  a75=(a75-a06);
+  a75=(a75-a45);
+  a04=(a04*a75);
+  a04=(a04-a02);
+  a15=(a15*a75);
+  a15=(a15-a18);
+  a15=(a15/a10);
+  a15=(a15+a12);
+  a04=(a04+a15);
+  a31=(a31-a04);
+  a31=(a31-a33);
+  a31=(a31/a60);
+  a31=(-a31);
+  if (res[0]!=0) res[0][32]=a31;
+  a17=(a17*a75);
+  a17=(a17-a01);
+  a19=(a19*a75);
+  a19=(a19/a10);
+  a19=(a19+a74);
+  a17=(a17+a19);
+  a22=(a22*a52);
+  a22=(a22-a80);
+  a22=(a22/a24);
+  a22=(a22+a23);
+  a17=(a17+a22);
+  a17=(a17-a29);
+  a17=(a17/a60);
+  a17=(-a17);
+  if (res[0]!=0) res[0][33]=a17;
+  if (res[0]!=0) res[0][34]=a00;
+  if (res[0]!=0) res[0][35]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f20(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "df_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_pos_mass:(x[6],p[13])->(M[2x2]) */
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f21(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_mass_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_mass_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_mass_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_mass_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_mass_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_mass_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_mass_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_mass_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_mass_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_pos_mass_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_mass_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_mass_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_mass_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_mass_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_pos_guards:(x[6],p[13])->(g[7]) */
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  a00=CLIMB_R(5.0000000000000003e-02);
+  a01=arg[1][1];
+  a00=(a00*a01);
+  a02=arg[0][0];
+  a03=arg[0][4];
+  a02=(a02-a03);
+  a03=casadi_sq(a02);
+  a04=arg[0][1];
+  a05=arg[0][5];
+  a04=(a04-a05);
+  a05=casadi_sq(a04);
+  a06=(a03+a05);
+  a07=CLIMB_F(sqrt)(a06);
+  a00=(a00-a07);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[1][5];
+  a08=arg[0][2];
+  a09=(a08*a02);
+  a09=(a09/a07);
+  a10=arg[0][3];
+  a11=arg[1][9];
+  a12=(a11*a04);
+  a13=(a10*a02);
+  a13=(a13/a06);
+  a08=(a08*a04);
+  a08=(a08/a06);
+  a13=(a13-a08);
+  a14=(a12*a13);
+  a15=arg[1][3];
+  a16=(a15*a02);
+  a17=(a15*a04);
+  a18=(a11*a02);
+  a19=(a18*a13);
+  a17=(a17+a19);
+  a19=arg[1][6];
+  a20=(a19*a02);
+  a21=(a20*a13);
+  a21=(a21/a06);
+  a17=(a17+a21);
+  a21=(a00*a04);
+  a22=(a10*a04);
+  a22=(a22/a07);
+  a22=(a09+a22);
+  a21=(a21*a22);
+  a21=(a21/a07);
+  a17=(a17+a21);
+  a21=(a15*a01);
+  a23=(a21*a04);
+  a23=(a23/a07);
+  a17=(a17-a23);
+  a23=arg[1][11];
+  a17=(a17/a23);
+  a17=(a16+a17);
+  a14=(a14-a17);
+  a17=(a19*a04);
+  a13=(a17*a13);
+  a13=(a13/a06);
+  a14=(a14+a13);
+  a13=(a00*a02);
+  a22=(a13*a22);
+  a22=(a22/a07);
+  a14=(a14-a22);
+  a21=(a21*a02);
+  a21=(a21/a07);
+  a14=(a14+a21);
+  a20=(a20*a04);
+  a22=casadi_sq(a06);
+  a20=(a20/a22);
+  a19=(a19*a03);
+  a19=(a19/a22);
+  a11=(a11*a03);
+  a11=(a11/a06);
+  a19=(a19+a11);
+  a05=(a00*a05);
+  a05=(a05/a06);
+  a19=(a19+a05);
+  a19=(a19/a23);
+  a20=(a20-a19);
+  a18=(a18*a04);
+  a18=(a18/a06);
+  a20=(a20+a18);
+  a18=(a13*a04);
+  a18=(a18/a06);
+  a20=(a20-a18);
+  a14=(a14/a20);
+  a10=(a10-a14);
+  a04=(a04*a10);
+  a04=(a04/a07);
+  a09=(a09+a04);
+  a00=(a00*a09);
+  a04=(a01-a07);
+  a15=(a15*a04);
+  a00=(a00-a15);
+  if (res[0]!=0) res[0][1]=a00;
+  a01=(a07-a01);
+  if (res[0]!=0) res[0][2]=a01;
+  a02=(a02*a10);
+  a02=(a02/a06);
+  a02=(a02-a08);
+  a12=(a12*a02);
+  a16=(a16-a12);
+  a17=(a17*a02);
+  a17=(a17/a06);
+  a16=(a16-a17);
+  a13=(a13*a09);
+  a13=(a13/a07);
+  a16=(a16+a13);
+  a16=(a16-a21);
+  if (res[0]!=0) res[0][3]=a16;
+  if (res[0]!=0) res[0][4]=a14;
+  if (res[0]!=0) res[0][5]=a14;
+  if (res[0]!=0) res[0][6]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f22(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_guards_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_guards_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_guards_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_guards_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_guards_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_guards_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_guards_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_guards_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_guards_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_pos_guards_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_guards_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_guards_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_guards_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_guards_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_guards_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_guards_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_pos_fg:(x[6],pc[16])->(xdot[6],g[7]) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=arg[0][2];
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0][3];
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[1][3];
+  a03=arg[0][0];
+  a04=arg[0][4];
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=arg[1][9];
+  a06=arg[0][1];
+  a07=arg[0][5];
+  a06=(a06-a07);
+  a07=(a05*a06);
+  a08=(a01*a03);
+  a09=casadi_sq(a03);
+  a10=casadi_sq(a06);
+  a11=(a09+a10);
+  a08=(a08/a11);
+  a12=(a00*a06);
+  a12=(a12/a11);
+  a08=(a08-a12);
+  a13=(a07*a08);
+  a14=(a02*a06);
+  a15=(a05*a03);
+  a16=(a15*a08);
+  a16=(a14+a16);
+  a17=arg[1][6];
+  a18=(a17*a03);
+  a19=(a18*a08);
+  a19=(a19/a11);
+  a16=(a16+a19);
+  a19=arg[1][5];
+  a20=(a19*a06);
+  a00=(a00*a03);
+  a21=CLIMB_F(sqrt)(a11);
+  a00=(a00/a21);
+  a22=(a01*a06);
+  a22=(a22/a21);
+  a22=(a00+a22);
+  a23=(a20*a22);
+  a23=(a23/a21);
+  a16=(a16+a23);
+  a23=arg[1][13];
+  a24=(a23*a06);
+  a24=(a24/a21);
+  a16=(a16-a24);
+  a25=arg[1][11];
+  a16=(a16/a25);
+  a16=(a04+a16);
+  a13=(a13-a16);
+  a16=(a17*a06);
+  a08=(a16*a08);
+  a08=(a08/a11);
+  a13=(a13+a08);
+  a08=(a19*a03);
+  a22=(a08*a22);
+  a22=(a22/a21);
+  a13=(a13-a22);
+  a23=(a23*a03);
+  a23=(a23/a21);
+  a13=(a13+a23);
+  a22=(a18*a06);
+  a26=casadi_sq(a11);
+  a22=(a22/a26);
+  a17=(a17*a09);
+  a17=(a17/a26);
+  a05=(a05*a09);
+  a05=(a05/a11);
+  a17=(a17+a05);
+  a10=(a19*a10);
+  a10=(a10/a11);
+  a17=(a17+a10);
+  a17=(a17/a25);
+  a22=(a22-a17);
+  a17=(a15*a06);
+  a17=(a17/a11);
+  a22=(a22+a17);
+  a17=(a08*a06);
+  a17=(a17/a11);
+  a22=(a22-a17);
+  a13=(a13/a22);
+  a01=(a01-a13);
+  a03=(a03*a01);
+  a03=(a03/a11);
+  a03=(a03-a12);
+  a07=(a07*a03);
+  a04=(a04-a07);
+  a16=(a16*a03);
+  a16=(a16/a11);
+  a04=(a04-a16);
+  a06=(a06*a01);
+  a06=(a06/a21);
+  a00=(a00+a06);
+  a08=(a08*a00);
+  a08=(a08/a21);
+  a04=(a04+a08);
+  a04=(a04-a23);
+  a23=arg[1][0];
+  a08=(a04/a23);
+  a08=(-a08);
+  if (res[0]!=0) res[0][2]=a08;
+  a08=arg[1][14];
+  a08=(a08+a14);
+  a15=(a15*a03);
+  a08=(a08+a15);
+  a18=(a18*a03);
+  a18=(a18/a11);
+  a08=(a08+a18);
+  a20=(a20*a00);
+  a20=(a20/a21);
+  a08=(a08+a20);
+  a08=(a08-a24);
+  a08=(a08/a23);
+  a08=(-a08);
+  if (res[0]!=0) res[0][3]=a08;
+  a08=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a08;
+  if (res[0]!=0) res[0][5]=a13;
+  a08=arg[1][15];
+  a08=(a08-a21);
+  if (res[1]!=0) res[1][0]=a08;
+  a19=(a19*a00);
+  a00=arg[1][1];
+  a08=(a00-a21);
+  a02=(a02*a08);
+  a19=(a19-a02);
+  if (res[1]!=0) res[1][1]=a19;
+  a21=(a21-a00);
+  if (res[1]!=0) res[1][2]=a21;
+  if (res[1]!=0) res[1][3]=a04;
+  if (res[1]!=0) res[1][4]=a13;
+  if (res[1]!=0) res[1][5]=a13;
+  if (res[1]!=0) res[1][6]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f23(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_fg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_fg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_fg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_fg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_fg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_fg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_fg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_fg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_fg_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_pos_fg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_fg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "pc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_fg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    case 1: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_fg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_fg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_pos_rates:(x[6],xdot[6],p[13])->(dg_dt[7]) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70;
+  a00=arg[0][0];
+  a01=arg[0][4];
+  a00=(a00-a01);
+  a01=casadi_sq(a00);
+  a02=arg[0][1];
+  a03=arg[0][5];
+  a02=(a02-a03);
+  a03=casadi_sq(a02);
+  a04=(a01+a03);
+  a05=CLIMB_F(sqrt)(a04);
+  a06=(a00/a05);
+  a07=arg[1][4];
+  a08=(a06*a07);
+  a09=arg[1][0];
+  a06=(a06*a09);
+  a10=(a02/a05);
+  a11=arg[1][1];
+  a12=(a10*a11);
+  a06=(a06+a12);
+  a12=(a08-a06);
+  a13=arg[1][5];
+  a10=(a10*a13);
+  a12=(a12+a10);
+  if (res[0]!=0) res[0][0]=a12;
+  a12=arg[2][9];
+  a14=(a12*a02);
+  a15=arg[0][3];
+  a16=(a15*a00);
+  a16=(a16/a04);
+  a17=arg[0][2];
+  a18=(a17*a02);
+  a18=(a18/a04);
+  a19=(a16-a18);
+  a20=(a14*a19);
+  a21=arg[2][3];
+  a22=(a21*a00);
+  a23=(a21*a02);
+  a24=(a12*a00);
+  a25=(a24*a19);
+  a23=(a23+a25);
+  a25=arg[2][6];
+  a26=(a25*a00);
+  a27=(a26*a19);
+  a27=(a27/a04);
+  a23=(a23+a27);
+  a28=arg[2][5];
+  a29=(a28*a02);
+  a30=(a17*a00);
+  a30=(a30/a05);
+  a31=(a15*a02);
+  a31=(a31/a05);
+  a32=(a30+a31);
+  a33=(a29*a32);
+  a33=(a33/a05);
+  a23=(a23+a33);
+  a34=arg[2][1];
+  a34=(a21*a34);
+  a35=(a34*a02);
+  a35=(a35/a05);
+  a23=(a23-a35);
+  a36=arg[2][11];
+  a23=(a23/a36);
+  a22=(a22+a23);
+  a20=(a20-a22);
+  a22=(a25*a02);
+  a23=(a22*a19);
+  a23=(a23/a04);
+  a20=(a20+a23);
+  a37=(a28*a00);
+  a38=(a37*a32);
+  a38=(a38/a05);
+  a20=(a20-a38);
+  a39=(a34*a00);
+  a39=(a39/a05);
+  a20=(a20+a39);
+  a40=(a26*a02);
+  a41=casadi_sq(a04);
+  a40=(a40/a41);
+  a42=(a25*a01);
+  a42=(a42/a41);
+  a01=(a12*a01);
+  a01=(a01/a04);
+  a43=(a42+a01);
+  a03=(a28*a03);
+  a03=(a03/a04);
+  a43=(a43+a03);
+  a43=(a43/a36);
+  a43=(a40-a43);
+  a44=(a24*a02);
+  a44=(a44/a04);
+  a43=(a43+a44);
+  a45=(a37*a02);
+  a45=(a45/a04);
+  a43=(a43-a45);
+  a20=(a20/a43);
+  a46=(a20/a43);
+  a47=(a28/a05);
+  a48=(a02*a47);
+  a49=(a46*a48);
+  a50=(a49/a04);
+  a51=(a02*a50);
+  a52=(a12*a51);
+  a51=(a28*a51);
+  a52=(a52-a51);
+  a51=(a49/a41);
+  a53=(a02*a51);
+  a53=(a25*a53);
+  a52=(a52+a53);
+  a53=(a48/a43);
+  a54=(a53/a05);
+  a55=(a34*a54);
+  a52=(a52-a55);
+  a55=(a32*a54);
+  a55=(a28*a55);
+  a52=(a52+a55);
+  a55=(a53/a36);
+  a56=(a55/a04);
+  a57=(a19*a56);
+  a57=(a25*a57);
+  a52=(a52+a57);
+  a57=(a19*a55);
+  a57=(a12*a57);
+  a52=(a52+a57);
+  a57=(a21*a53);
+  a52=(a52+a57);
+  a56=(a26*a56);
+  a57=(a53/a04);
+  a58=(a22*a57);
+  a56=(a56-a58);
+  a58=(a24*a55);
+  a56=(a56+a58);
+  a58=(a14*a53);
+  a56=(a56-a58);
+  a58=(a56/a04);
+  a59=(a15*a58);
+  a52=(a52+a59);
+  a59=(a00+a00);
+  a60=(a05+a05);
+  a61=(a21/a60);
+  a45=(a45/a04);
+  a62=(a45*a49);
+  a61=(a61+a62);
+  a44=(a44/a04);
+  a62=(a44*a49);
+  a61=(a61-a62);
+  a03=(a03/a04);
+  a62=(a49/a36);
+  a63=(a03*a62);
+  a61=(a61+a63);
+  a01=(a01/a04);
+  a63=(a01*a62);
+  a61=(a61+a63);
+  a63=(a04+a04);
+  a42=(a42/a41);
+  a64=(a42*a62);
+  a40=(a40/a41);
+  a49=(a40*a49);
+  a64=(a64-a49);
+  a64=(a63*a64);
+  a61=(a61+a64);
+  a23=(a23/a04);
+  a64=(a23*a53);
+  a61=(a61+a64);
+  a27=(a27/a04);
+  a64=(a27*a55);
+  a61=(a61-a64);
+  a64=(a18/a04);
+  a49=(a64*a56);
+  a61=(a61+a49);
+  a16=(a16/a04);
+  a56=(a16*a56);
+  a61=(a61-a56);
+  a39=(a39/a05);
+  a56=(a39*a53);
+  a20=(a15-a20);
+  a49=(a02*a20);
+  a49=(a49/a05);
+  a65=(a49/a05);
+  a66=(a65*a28);
+  a56=(a56-a66);
+  a38=(a38/a05);
+  a66=(a38*a53);
+  a56=(a56-a66);
+  a35=(a35/a05);
+  a66=(a35*a55);
+  a56=(a56+a66);
+  a33=(a33/a05);
+  a66=(a33*a55);
+  a56=(a56-a66);
+  a31=(a31/a05);
+  a54=(a37*a54);
+  a66=(a55/a05);
+  a67=(a29*a66);
+  a54=(a54+a67);
+  a67=(a31*a54);
+  a56=(a56-a67);
+  a67=(a30/a05);
+  a68=(a28+a54);
+  a69=(a67*a68);
+  a56=(a56-a69);
+  a56=(a56/a60);
+  a61=(a61+a56);
+  a56=(a62/a04);
+  a69=(a12*a56);
+  a62=(a62/a41);
+  a62=(a25*a62);
+  a69=(a69+a62);
+  a69=(a61-a69);
+  a69=(a59*a69);
+  a52=(a52+a69);
+  a68=(a68/a05);
+  a69=(a17*a68);
+  a52=(a52+a69);
+  a69=(a52*a09);
+  a47=(a20*a47);
+  a62=(a37*a50);
+  a47=(a47-a62);
+  a50=(a24*a50);
+  a47=(a47+a50);
+  a51=(a26*a51);
+  a47=(a47+a51);
+  a57=(a19*a57);
+  a57=(a25*a57);
+  a47=(a47-a57);
+  a57=(a34*a66);
+  a47=(a47-a57);
+  a54=(a54/a05);
+  a57=(a15*a54);
+  a47=(a47+a57);
+  a66=(a32*a66);
+  a66=(a28*a66);
+  a47=(a47+a66);
+  a55=(a21*a55);
+  a47=(a47+a55);
+  a55=(a17*a58);
+  a47=(a47-a55);
+  a53=(a19*a53);
+  a53=(a12*a53);
+  a47=(a47-a53);
+  a53=(a02+a02);
+  a56=(a28*a56);
+  a61=(a61-a56);
+  a61=(a53*a61);
+  a47=(a47+a61);
+  a61=(a47*a11);
+  a69=(a69+a61);
+  a68=(a00*a68);
+  a61=(a02*a58);
+  a68=(a68-a61);
+  a61=arg[1][2];
+  a68=(a68*a61);
+  a69=(a69+a68);
+  a54=(a02*a54);
+  a48=(a48+a54);
+  a58=(a00*a58);
+  a48=(a48+a58);
+  a58=arg[1][3];
+  a48=(a48*a58);
+  a69=(a69+a48);
+  a52=(a52*a07);
+  a69=(a69-a52);
+  a47=(a47*a13);
+  a69=(a69-a47);
+  if (res[0]!=0) res[0][1]=a69;
+  a06=(a06-a08);
+  a06=(a06-a10);
+  if (res[0]!=0) res[0][2]=a06;
+  a30=(a30+a49);
+  a49=(a30/a05);
+  a49=(a28*a49);
+  a06=(a34/a05);
+  a49=(a49-a06);
+  a06=(a22/a04);
+  a06=(a06+a14);
+  a10=(a06/a04);
+  a08=(a20*a10);
+  a49=(a49-a08);
+  a08=(a37/a05);
+  a69=(a08/a05);
+  a47=(a02*a69);
+  a10=(a00*a10);
+  a47=(a47-a10);
+  a10=(a46*a47);
+  a52=(a10/a04);
+  a48=(a02*a52);
+  a54=(a28*a48);
+  a49=(a49-a54);
+  a48=(a12*a48);
+  a49=(a49+a48);
+  a48=(a10/a41);
+  a54=(a02*a48);
+  a54=(a25*a54);
+  a49=(a49+a54);
+  a54=(a47/a43);
+  a68=(a54/a05);
+  a56=(a34*a68);
+  a49=(a49-a56);
+  a56=(a32*a68);
+  a56=(a28*a56);
+  a49=(a49+a56);
+  a68=(a37*a68);
+  a56=(a54/a36);
+  a55=(a56/a05);
+  a66=(a29*a55);
+  a68=(a68+a66);
+  a66=(a08+a68);
+  a57=(a66/a05);
+  a51=(a17*a57);
+  a49=(a49+a51);
+  a51=(a56/a04);
+  a50=(a19*a51);
+  a50=(a25*a50);
+  a49=(a49+a50);
+  a50=(a19*a56);
+  a50=(a12*a50);
+  a49=(a49+a50);
+  a50=(a21*a54);
+  a49=(a49+a50);
+  a50=(a00*a20);
+  a50=(a50/a04);
+  a18=(a50-a18);
+  a62=(a22*a18);
+  a62=(a62/a04);
+  a62=(a62/a04);
+  a50=(a50/a04);
+  a50=(a50*a06);
+  a62=(a62+a50);
+  a50=(a45*a10);
+  a62=(a62+a50);
+  a50=(a44*a10);
+  a62=(a62-a50);
+  a50=(a10/a36);
+  a70=(a03*a50);
+  a62=(a62+a70);
+  a70=(a01*a50);
+  a62=(a62+a70);
+  a70=(a42*a50);
+  a10=(a40*a10);
+  a70=(a70-a10);
+  a70=(a63*a70);
+  a62=(a62+a70);
+  a70=(a23*a54);
+  a62=(a62+a70);
+  a30=(a37*a30);
+  a30=(a30/a05);
+  a30=(a30/a05);
+  a30=(a39-a30);
+  a65=(a65*a08);
+  a30=(a30-a65);
+  a65=(a39*a54);
+  a30=(a30+a65);
+  a65=(a38*a54);
+  a30=(a30-a65);
+  a65=(a35*a56);
+  a30=(a30+a65);
+  a65=(a33*a56);
+  a30=(a30-a65);
+  a65=(a31*a68);
+  a30=(a30-a65);
+  a66=(a67*a66);
+  a30=(a30-a66);
+  a30=(a30/a60);
+  a62=(a62+a30);
+  a30=(a27*a56);
+  a62=(a62-a30);
+  a51=(a26*a51);
+  a30=(a54/a04);
+  a66=(a22*a30);
+  a51=(a51-a66);
+  a66=(a24*a56);
+  a51=(a51+a66);
+  a66=(a14*a54);
+  a51=(a51-a66);
+  a06=(a06-a51);
+  a66=(a64*a06);
+  a62=(a62-a66);
+  a66=(a16*a51);
+  a62=(a62-a66);
+  a66=(a50/a04);
+  a65=(a12*a66);
+  a50=(a50/a41);
+  a50=(a25*a50);
+  a65=(a65+a50);
+  a65=(a62-a65);
+  a65=(a59*a65);
+  a49=(a49+a65);
+  a51=(a51/a04);
+  a65=(a15*a51);
+  a49=(a49+a65);
+  a49=(a49+a21);
+  a65=(a49*a09);
+  a20=(a20*a69);
+  a69=(a18/a04);
+  a69=(a25*a69);
+  a20=(a20-a69);
+  a69=(a37*a52);
+  a20=(a20-a69);
+  a52=(a24*a52);
+  a20=(a20+a52);
+  a48=(a26*a48);
+  a20=(a20+a48);
+  a30=(a19*a30);
+  a30=(a25*a30);
+  a20=(a20-a30);
+  a30=(a34*a55);
+  a20=(a20-a30);
+  a68=(a68/a05);
+  a30=(a15*a68);
+  a20=(a20+a30);
+  a55=(a32*a55);
+  a55=(a28*a55);
+  a20=(a20+a55);
+  a56=(a21*a56);
+  a20=(a20+a56);
+  a06=(a06/a04);
+  a56=(a17*a06);
+  a20=(a20+a56);
+  a66=(a28*a66);
+  a62=(a62-a66);
+  a62=(a53*a62);
+  a20=(a20+a62);
+  a54=(a19*a54);
+  a54=(a12*a54);
+  a20=(a20-a54);
+  a18=(a12*a18);
+  a20=(a20-a18);
+  a18=(a20*a11);
+  a65=(a65+a18);
+  a57=(a00*a57);
+  a06=(a02*a06);
+  a57=(a57+a06);
+  a57=(a57*a61);
+  a65=(a65+a57);
+  a68=(a02*a68);
+  a47=(a47+a68);
+  a51=(a00*a51);
+  a47=(a47+a51);
+  a47=(a47*a58);
+  a65=(a65+a47);
+  a49=(a49*a07);
+  a65=(a65-a49);
+  a20=(a20*a13);
+  a65=(a65-a20);
+  if (res[0]!=0) res[0][3]=a65;
+  a65=(a46/a04);
+  a20=(a02*a65);
+  a49=(a28*a20);
+  a20=(a12*a20);
+  a49=(a49-a20);
+  a20=(a46/a41);
+  a47=(a02*a20);
+  a47=(a25*a47);
+  a49=(a49-a47);
+  a47=(CLIMB_R(1.)/a05);
+  a47=(a47/a43);
+  a47=(a34*a47);
+  a49=(a49+a47);
+  a47=(CLIMB_R(1.)/a43);
+  a51=(a47/a05);
+  a68=(a32*a51);
+  a68=(a28*a68);
+  a49=(a49-a68);
+  a51=(a37*a51);
+  a47=(a47/a36);
+  a68=(a47/a05);
+  a29=(a29*a68);
+  a51=(a51+a29);
+  a05=(a51/a05);
+  a29=(a17*a05);
+  a49=(a49-a29);
+  a29=(a47/a04);
+  a57=(a19*a29);
+  a57=(a25*a57);
+  a49=(a49-a57);
+  a57=(a19*a47);
+  a57=(a12*a57);
+  a49=(a49-a57);
+  a57=(a21/a43);
+  a49=(a49-a57);
+  a36=(a46/a36);
+  a57=(a36/a04);
+  a06=(a12*a57);
+  a41=(a36/a41);
+  a41=(a25*a41);
+  a06=(a06+a41);
+  a44=(a44*a46);
+  a45=(a45*a46);
+  a44=(a44-a45);
+  a03=(a03*a36);
+  a44=(a44-a03);
+  a01=(a01*a36);
+  a44=(a44-a01);
+  a40=(a40*a46);
+  a42=(a42*a36);
+  a40=(a40-a42);
+  a63=(a63*a40);
+  a44=(a44+a63);
+  a23=(a23/a43);
+  a44=(a44-a23);
+  a38=(a38/a43);
+  a39=(a39/a43);
+  a38=(a38-a39);
+  a35=(a35*a47);
+  a38=(a38-a35);
+  a33=(a33*a47);
+  a38=(a38+a33);
+  a31=(a31*a51);
+  a38=(a38+a31);
+  a67=(a67*a51);
+  a38=(a38+a67);
+  a38=(a38/a60);
+  a44=(a44+a38);
+  a27=(a27*a47);
+  a44=(a44+a27);
+  a27=(CLIMB_R(1.)/a04);
+  a27=(a27/a43);
+  a22=(a22*a27);
+  a29=(a26*a29);
+  a22=(a22-a29);
+  a29=(a24*a47);
+  a22=(a22-a29);
+  a14=(a14/a43);
+  a22=(a22+a14);
+  a64=(a64*a22);
+  a44=(a44+a64);
+  a16=(a16*a22);
+  a44=(a44-a16);
+  a06=(a06+a44);
+  a59=(a59*a06);
+  a49=(a49+a59);
+  a22=(a22/a04);
+  a04=(a15*a22);
+  a49=(a49+a04);
+  a09=(a49*a09);
+  a37=(a37*a65);
+  a24=(a24*a65);
+  a37=(a37-a24);
+  a26=(a26*a20);
+  a37=(a37-a26);
+  a27=(a19*a27);
+  a25=(a25*a27);
+  a37=(a37+a25);
+  a34=(a34*a68);
+  a37=(a37+a34);
+  a15=(a15*a05);
+  a37=(a37-a15);
+  a32=(a32*a68);
+  a32=(a28*a32);
+  a37=(a37-a32);
+  a21=(a21*a47);
+  a37=(a37-a21);
+  a17=(a17*a22);
+  a37=(a37-a17);
+  a28=(a28*a57);
+  a28=(a28+a44);
+  a53=(a53*a28);
+  a37=(a37+a53);
+  a19=(a19/a43);
+  a12=(a12*a19);
+  a37=(a37+a12);
+  a11=(a37*a11);
+  a09=(a09+a11);
+  a11=(a00*a05);
+  a12=(a02*a22);
+  a11=(a11+a12);
+  a11=(a11*a61);
+  a09=(a09-a11);
+  a00=(a00*a22);
+  a02=(a02*a05);
+  a00=(a00-a02);
+  a00=(a00*a58);
+  a09=(a09+a00);
+  a49=(a49*a07);
+  a09=(a09-a49);
+  a37=(a37*a13);
+  a09=(a09-a37);
+  if (res[0]!=0) res[0][4]=a09;
+  if (res[0]!=0) res[0][5]=a09;
+  if (res[0]!=0) res[0][6]=a09;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f24(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_rates_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_rates_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_rates_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_rates_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_pos_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "xdot";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s6;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_pos_times:(p[13])->(ts_tmax[2]) */
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0][0];
+  a1=arg[0][3];
+  a0=(a0/a1);
+  a0=CLIMB_F(sqrt)(a0);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(40.);
+  a1=arg[0][1];
+  a2=arg[0][4];
+  a1=(a1/a2);
+  a1=CLIMB_F(sqrt)(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f25(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_times_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_times_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_times_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_times_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_times_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_times_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_times_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_times_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_times_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_pos_times_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_times_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_times_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "ts_tmax";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_times_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_times_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_times_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_times_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_pos_contact:(x[6],p[13])->(nt[2]) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[1][3];
+  a01=arg[0][0];
+  a02=arg[0][4];
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[1][9];
+  a04=arg[0][1];
+  a05=arg[0][5];
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=arg[0][3];
+  a07=(a06*a01);
+  a08=casadi_sq(a01);
+  a09=casadi_sq(a04);
+  a10=(a08+a09);
+  a07=(a07/a10);
+  a11=arg[0][2];
+  a12=(a11*a04);
+  a12=(a12/a10);
+  a07=(a07-a12);
+  a13=(a05*a07);
+  a14=(a00*a04);
+  a15=(a03*a01);
+  a16=(a15*a07);
+  a16=(a14+a16);
+  a17=arg[1][6];
+  a18=(a17*a01);
+  a19=(a18*a07);
+  a19=(a19/a10);
+  a16=(a16+a19);
+  a19=arg[1][5];
+  a20=(a19*a04);
+  a11=(a11*a01);
+  a21=CLIMB_F(sqrt)(a10);
+  a11=(a11/a21);
+  a22=(a06*a04);
+  a22=(a22/a21);
+  a22=(a11+a22);
+  a23=(a20*a22);
+  a23=(a23/a21);
+  a16=(a16+a23);
+  a23=arg[1][1];
+  a00=(a00*a23);
+  a23=(a00*a04);
+  a23=(a23/a21);
+  a16=(a16-a23);
+  a24=arg[1][11];
+  a16=(a16/a24);
+  a16=(a02+a16);
+  a13=(a13-a16);
+  a16=(a17*a04);
+  a07=(a16*a07);
+  a07=(a07/a10);
+  a13=(a13+a07);
+  a07=(a19*a01);
+  a22=(a07*a22);
+  a22=(a22/a21);
+  a13=(a13-a22);
+  a00=(a00*a01);
+  a00=(a00/a21);
+  a13=(a13+a00);
+  a22=(a18*a04);
+  a25=casadi_sq(a10);
+  a22=(a22/a25);
+  a17=(a17*a08);
+  a17=(a17/a25);
+  a03=(a03*a08);
+  a03=(a03/a10);
+  a17=(a17+a03);
+  a19=(a19*a09);
+  a19=(a19/a10);
+  a17=(a17+a19);
+  a17=(a17/a24);
+  a22=(a22-a17);
+  a17=(a15*a04);
+  a17=(a17/a10);
+  a22=(a22+a17);
+  a17=(a07*a04);
+  a17=(a17/a10);
+  a22=(a22-a17);
+  a13=(a13/a22);
+  a06=(a06-a13);
+  a01=(a01*a06);
+  a01=(a01/a10);
+  a01=(a01-a12);
+  a05=(a05*a01);
+  a02=(a02-a05);
+  a16=(a16*a01);
+  a16=(a16/a10);
+  a02=(a02-a16);
+  a04=(a04*a06);
+  a04=(a04/a21);
+  a11=(a11+a04);
+  a07=(a07*a11);
+  a07=(a07/a21);
+  a02=(a02+a07);
+  a02=(a02-a00);
+  if (res[0]!=0) res[0][0]=a02;
+  a15=(a15*a01);
+  a14=(a14+a15);
+  a18=(a18*a01);
+  a18=(a18/a10);
+  a14=(a14+a18);
+  a20=(a20*a11);
+  a20=(a20/a21);
+  a14=(a14+a20);
+  a14=(a14-a23);
+  if (res[0]!=0) res[0][1]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f26(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_contact_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_contact_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_contact_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_contact_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_contact_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_contact_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_contact_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_contact_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_contact_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_pos_contact_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_contact_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_contact_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "nt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_contact_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_contact_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_contact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_contact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_pos_enabled:(x[6],p[13])->(enabled[7]) */
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=-CLIMB_R(1.5000000000000000e+00);
+  a02=arg[1][10];
+  a01=(a01+a02);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=CLIMB_R(5.0000000000000000e-01);
+  a01=(a01-a02);
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a00;
+  a00=arg[1][9];
+  a01=arg[0][1];
+  a02=arg[0][5];
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[0][0];
+  a04=arg[0][4];
+  a03=(a03-a04);
+  a04=arg[0][3];
+  a05=arg[1][3];
+  a06=(a05*a03);
+  a07=(a05*a01);
+  a08=(a00*a03);
+  a09=(a04*a03);
+  a10=casadi_sq(a03);
+  a11=casadi_sq(a01);
+  a12=(a10+a11);
+  a09=(a09/a12);
+  a13=arg[0][2];
+  a14=(a13*a01);
+  a14=(a14/a12);
+  a09=(a09-a14);
+  a15=(a08*a09);
+  a07=(a07+a15);
+  a15=arg[1][6];
+  a16=(a15*a03);
+  a17=(a16*a09);
+  a17=(a17/a12);
+  a07=(a07+a17);
+  a17=arg[1][5];
+  a18=(a17*a01);
+  a13=(a13*a03);
+  a19=CLIMB_F(sqrt)(a12);
+  a13=(a13/a19);
+  a20=(a04*a01);
+  a20=(a20/a19);
+  a20=(a13+a20);
+  a18=(a18*a20);
+  a18=(a18/a19);
+  a07=(a07+a18);
+  a18=arg[1][1];
+  a05=(a05*a18);
+  a18=(a05*a01);
+  a18=(a18/a19);
+  a07=(a07-a18);
+  a18=arg[1][11];
+  a07=(a07/a18);
+  a21=(a06-a07);
+  a22=(a02*a09);
+  a21=(a21-a22);
+  a23=(a15*a01);
+  a09=(a23*a09);
+  a09=(a09/a12);
+  a21=(a21-a09);
+  a24=(a17*a03);
+  a20=(a24*a20);
+  a20=(a20/a19);
+  a21=(a21+a20);
+  a05=(a05*a03);
+  a05=(a05/a19);
+  a21=(a21-a05);
+  a25=(a24*a01);
+  a25=(a25/a12);
+  a15=(a15*a10);
+  a26=casadi_sq(a12);
+  a15=(a15/a26);
+  a00=(a00*a10);
+  a00=(a00/a12);
+  a15=(a15+a00);
+  a17=(a17*a11);
+  a17=(a17/a12);
+  a15=(a15+a17);
+  a15=(a15/a18);
+  a16=(a16*a01);
+  a16=(a16/a26);
+  a26=(a15+a16);
+  a08=(a08*a01);
+  a08=(a08/a12);
+  a26=(a26+a08);
+  a26=(a25-a26);
+  a21=(a21/a26);
+  a26=(a04-a21);
+  a18=(a03*a26);
+  a18=(a18/a12);
+  a18=(a18-a14);
+  a17=(a02*a18);
+  a17=(a17-a06);
+  a18=(a23*a18);
+  a18=(a18/a12);
+  a17=(a17+a18);
+  a26=(a01*a26);
+  a26=(a26/a19);
+  a26=(a13+a26);
+  a26=(a24*a26);
+  a26=(a26/a19);
+  a17=(a17-a26);
+  a17=(a17+a05);
+  a21=(-a21);
+  a26=casadi_fmin(a17,a21);
+  a07=(a06+a07);
+  a22=(a22-a07);
+  a22=(a22+a09);
+  a22=(a22-a20);
+  a22=(a22+a05);
+  a20=(a16-a15);
+  a20=(a20+a08);
+  a20=(a20-a25);
+  a22=(a22/a20);
+  a04=(a04-a22);
+  a03=(a03*a04);
+  a03=(a03/a12);
+  a03=(a03-a14);
+  a02=(a02*a03);
+  a06=(a06-a02);
+  a23=(a23*a03);
+  a23=(a23/a12);
+  a06=(a06-a23);
+  a01=(a01*a04);
+  a01=(a01/a19);
+  a13=(a13+a01);
+  a24=(a24*a13);
+  a24=(a24/a19);
+  a06=(a06+a24);
+  a06=(a06-a05);
+  a06=(-a06);
+  a15=(a15-a16);
+  a15=(a15-a08);
+  a15=(a15+a25);
+  a06=casadi_fmin(a06,a15);
+  a15=(-a06);
+  a26=casadi_fmin(a26,a15);
+  if (res[0]!=0) res[0][4]=a26;
+  if (res[0]!=0) res[0][5]=a06;
+  a21=casadi_fmin(a21,a17);
+  a21=(-a21);
+  a15=casadi_fmin(a15,a21);
+  if (res[0]!=0) res[0][6]=a15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f27(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "enabled";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_neg_pre:(p[13])->(c[3]) */
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0][3];
+  a1=arg[0][1];
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][4];
+  a2=arg[0][0];
+  a0=(a0*a2);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=CLIMB_R(5.0000000000000003e-02);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][2]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f28(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_pre_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_pre_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_pre_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_pre_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_pre_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_pre_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_pre_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_pre_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_pre_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_neg_pre_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_pre_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_pre_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "c";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_pre_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_pre_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_neg_f:(x[6],pc[16])->(xdot[6]) */
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[0][2];
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0][3];
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[1][3];
+  a03=arg[0][0];
+  a04=arg[0][4];
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=arg[1][9];
+  a06=arg[0][1];
+  a07=arg[0][5];
+  a06=(a06-a07);
+  a07=(a05*a06);
+  a02=(a02*a06);
+  a08=(a05*a03);
+  a09=(a01*a03);
+  a10=casadi_sq(a03);
+  a11=casadi_sq(a06);
+  a12=(a10+a11);
+  a09=(a09/a12);
+  a13=(a00*a06);
+  a13=(a13/a12);
+  a09=(a09-a13);
+  a14=(a08*a09);
+  a14=(a02+a14);
+  a15=arg[1][6];
+  a16=(a15*a03);
+  a17=(a16*a09);
+  a17=(a17/a12);
+  a14=(a14+a17);
+  a17=arg[1][5];
+  a18=(a17*a06);
+  a00=(a00*a03);
+  a19=CLIMB_F(sqrt)(a12);
+  a00=(a00/a19);
+  a20=(a01*a06);
+  a20=(a20/a19);
+  a20=(a00+a20);
+  a21=(a18*a20);
+  a21=(a21/a19);
+  a14=(a14+a21);
+  a21=arg[1][13];
+  a22=(a21*a06);
+  a22=(a22/a19);
+  a14=(a14-a22);
+  a23=arg[1][11];
+  a14=(a14/a23);
+  a14=(a04-a14);
+  a24=(a07*a09);
+  a14=(a14-a24);
+  a24=(a15*a06);
+  a09=(a24*a09);
+  a09=(a09/a12);
+  a14=(a14-a09);
+  a09=(a17*a03);
+  a20=(a09*a20);
+  a20=(a20/a19);
+  a14=(a14+a20);
+  a21=(a21*a03);
+  a21=(a21/a19);
+  a14=(a14-a21);
+  a20=(a09*a06);
+  a20=(a20/a12);
+  a15=(a15*a10);
+  a25=casadi_sq(a12);
+  a15=(a15/a25);
+  a05=(a05*a10);
+  a05=(a05/a12);
+  a15=(a15+a05);
+  a17=(a17*a11);
+  a17=(a17/a12);
+  a15=(a15+a17);
+  a15=(a15/a23);
+  a23=(a16*a06);
+  a23=(a23/a25);
+  a15=(a15+a23);
+  a23=(a08*a06);
+  a23=(a23/a12);
+  a15=(a15+a23);
+  a20=(a20-a15);
+  a14=(a14/a20);
+  a01=(a01-a14);
+  a03=(a03*a01);
+  a03=(a03/a12);
+  a03=(a03-a13);
+  a07=(a07*a03);
+  a04=(a04-a07);
+  a24=(a24*a03);
+  a24=(a24/a12);
+  a04=(a04-a24);
+  a06=(a06*a01);
+  a06=(a06/a19);
+  a00=(a00+a06);
+  a09=(a09*a00);
+  a09=(a09/a19);
+  a04=(a04+a09);
+  a04=(a04-a21);
+  a21=arg[1][0];
+  a04=(a04/a21);
+  a04=(-a04);
+  if (res[0]!=0) res[0][2]=a04;
+  a04=arg[1][14];
+  a04=(a04+a02);
+  a08=(a08*a03);
+  a04=(a04+a08);
+  a16=(a16*a03);
+  a16=(a16/a12);
+  a04=(a04+a16);
+  a18=(a18*a00);
+  a18=(a18/a19);
+  a04=(a04+a18);
+  a04=(a04-a22);
+  a04=(a04/a21);
+  a04=(-a04);
+  if (res[0]!=0) res[0][3]=a04;
+  a04=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a04;
+  if (res[0]!=0) res[0][5]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f29(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_f_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_f_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_f_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_f_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_f_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_f_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_f_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_f_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_f_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_neg_f_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_f_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "pc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_f_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_f_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_f_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_f_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_neg_jac:(x[6],p[13])->(df_dx[6x6]) */
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  casadi_real a84, a85, a86, a87, a88, a89;
+  a00=CLIMB_R(0.);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a00;
+  a01=arg[1][3];
+  a02=arg[1][9];
+  a03=arg[0][1];
+  a04=arg[0][5];
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=arg[0][3];
+  a06=arg[0][0];
+  a07=arg[0][4];
+  a06=(a06-a07);
+  a07=(a01*a06);
+  a08=(a01*a03);
+  a09=(a02*a06);
+  a10=(a05*a06);
+  a11=casadi_sq(a06);
+  a12=casadi_sq(a03);
+  a13=(a11+a12);
+  a10=(a10/a13);
+  a14=arg[0][2];
+  a15=(a14*a03);
+  a15=(a15/a13);
+  a16=(a10-a15);
+  a17=(a09*a16);
+  a08=(a08+a17);
+  a17=arg[1][6];
+  a18=(a17*a06);
+  a19=(a18*a16);
+  a19=(a19/a13);
+  a08=(a08+a19);
+  a20=arg[1][5];
+  a21=(a20*a03);
+  a22=(a14*a06);
+  a23=CLIMB_F(sqrt)(a13);
+  a22=(a22/a23);
+  a24=(a05*a03);
+  a24=(a24/a23);
+  a25=(a22+a24);
+  a26=(a21*a25);
+  a26=(a26/a23);
+  a08=(a08+a26);
+  a27=arg[1][1];
+  a27=(a01*a27);
+  a28=(a27*a03);
+  a28=(a28/a23);
+  a08=(a08-a28);
+  a29=arg[1][11];
+  a08=(a08/a29);
+  a07=(a07-a08);
+  a08=(a04*a16);
+  a07=(a07-a08);
+  a08=(a17*a03);
+  a30=(a08*a16);
+  a30=(a30/a13);
+  a07=(a07-a30);
+  a31=(a20*a06);
+  a32=(a31*a25);
+  a32=(a32/a23);
+  a07=(a07+a32);
+  a33=(a27*a06);
+  a33=(a33/a23);
+  a07=(a07-a33);
+  a34=(a31*a03);
+  a34=(a34/a13);
+  a35=(a17*a11);
+  a36=casadi_sq(a13);
+  a35=(a35/a36);
+  a11=(a02*a11);
+  a11=(a11/a13);
+  a37=(a35+a11);
+  a12=(a20*a12);
+  a12=(a12/a13);
+  a37=(a37+a12);
+  a37=(a37/a29);
+  a38=(a18*a03);
+  a38=(a38/a36);
+  a37=(a37+a38);
+  a39=(a09*a03);
+  a39=(a39/a13);
+  a37=(a37+a39);
+  a37=(a34-a37);
+  a07=(a07/a37);
+  a40=(a05-a07);
+  a41=(a16*a02);
+  a42=(a05/a13);
+  a10=(a10/a13);
+  a43=(a06+a06);
+  a44=(a10*a43);
+  a45=(a42-a44);
+  a46=(a15/a13);
+  a47=(a46*a43);
+  a45=(a45+a47);
+  a48=(a09*a45);
+  a48=(a41+a48);
+  a16=(a16*a17);
+  a49=(a18*a45);
+  a49=(a16+a49);
+  a49=(a49/a13);
+  a19=(a19/a13);
+  a50=(a19*a43);
+  a49=(a49-a50);
+  a48=(a48+a49);
+  a49=(a14/a23);
+  a51=(a22/a23);
+  a52=(a06/a23);
+  a53=(a51*a52);
+  a54=(a49-a53);
+  a24=(a24/a23);
+  a55=(a24*a52);
+  a56=(a54-a55);
+  a57=(a21*a56);
+  a57=(a57/a23);
+  a26=(a26/a23);
+  a58=(a26*a52);
+  a57=(a57-a58);
+  a48=(a48+a57);
+  a28=(a28/a23);
+  a57=(a28*a52);
+  a48=(a48+a57);
+  a48=(a48/a29);
+  a48=(a01-a48);
+  a59=(a04*a45);
+  a48=(a48-a59);
+  a45=(a08*a45);
+  a45=(a45/a13);
+  a30=(a30/a13);
+  a59=(a30*a43);
+  a45=(a45-a59);
+  a48=(a48-a45);
+  a25=(a25*a20);
+  a56=(a31*a56);
+  a56=(a25+a56);
+  a56=(a56/a23);
+  a32=(a32/a23);
+  a45=(a32*a52);
+  a56=(a56-a45);
+  a48=(a48+a56);
+  a27=(a27/a23);
+  a33=(a33/a23);
+  a56=(a33*a52);
+  a60=(a27-a56);
+  a48=(a48-a60);
+  a48=(a48/a37);
+  a07=(a07/a37);
+  a61=(a03*a20);
+  a61=(a61/a13);
+  a34=(a34/a13);
+  a62=(a34*a43);
+  a63=(a61-a62);
+  a64=(a17*a43);
+  a64=(a64/a36);
+  a35=(a35/a36);
+  a65=(a13+a13);
+  a66=(a65*a43);
+  a67=(a35*a66);
+  a68=(a64-a67);
+  a69=(a02*a43);
+  a69=(a69/a13);
+  a11=(a11/a13);
+  a70=(a11*a43);
+  a71=(a69-a70);
+  a68=(a68+a71);
+  a12=(a12/a13);
+  a71=(a12*a43);
+  a68=(a68-a71);
+  a68=(a68/a29);
+  a72=(a03*a17);
+  a72=(a72/a36);
+  a38=(a38/a36);
+  a66=(a38*a66);
+  a73=(a72-a66);
+  a68=(a68+a73);
+  a73=(a03*a02);
+  a73=(a73/a13);
+  a39=(a39/a13);
+  a74=(a39*a43);
+  a75=(a73-a74);
+  a68=(a68+a75);
+  a63=(a63-a68);
+  a63=(a07*a63);
+  a48=(a48-a63);
+  a63=(a06*a48);
+  a63=(a40-a63);
+  a63=(a63/a13);
+  a68=(a06*a40);
+  a68=(a68/a13);
+  a75=(a68/a13);
+  a76=(a75*a43);
+  a63=(a63-a76);
+  a63=(a63+a47);
+  a77=(a04*a63);
+  a77=(a01-a77);
+  a78=(a08*a63);
+  a78=(a78/a13);
+  a68=(a68-a15);
+  a15=(a08*a68);
+  a15=(a15/a13);
+  a15=(a15/a13);
+  a79=(a15*a43);
+  a78=(a78-a79);
+  a77=(a77-a78);
+  a78=(a03*a40);
+  a78=(a78/a23);
+  a22=(a22+a78);
+  a80=(a22*a20);
+  a81=(a03*a48);
+  a81=(a81/a23);
+  a78=(a78/a23);
+  a82=(a78*a52);
+  a81=(a81+a82);
+  a54=(a54-a81);
+  a81=(a31*a54);
+  a81=(a80+a81);
+  a81=(a81/a23);
+  a83=(a31*a22);
+  a83=(a83/a23);
+  a83=(a83/a23);
+  a84=(a83*a52);
+  a81=(a81-a84);
+  a77=(a77+a81);
+  a77=(a77-a60);
+  a60=arg[1][0];
+  a77=(a77/a60);
+  a77=(-a77);
+  if (res[0]!=0) res[0][2]=a77;
+  a02=(a68*a02);
+  a77=(a09*a63);
+  a77=(a02+a77);
+  a17=(a68*a17);
+  a63=(a18*a63);
+  a63=(a17+a63);
+  a63=(a63/a13);
+  a68=(a18*a68);
+  a68=(a68/a13);
+  a68=(a68/a13);
+  a43=(a68*a43);
+  a63=(a63-a43);
+  a77=(a77+a63);
+  a54=(a21*a54);
+  a54=(a54/a23);
+  a22=(a21*a22);
+  a22=(a22/a23);
+  a22=(a22/a23);
+  a63=(a22*a52);
+  a54=(a54-a63);
+  a77=(a77+a54);
+  a77=(a77+a57);
+  a77=(a77/a60);
+  a77=(-a77);
+  if (res[0]!=0) res[0][3]=a77;
+  if (res[0]!=0) res[0][4]=a00;
+  if (res[0]!=0) res[0][5]=a48;
+  if (res[0]!=0) res[0][6]=a00;
+  if (res[0]!=0) res[0][7]=a00;
+  a05=(a05/a23);
+  a48=(a03/a23);
+  a24=(a24*a48);
+  a77=(a05-a24);
+  a51=(a51*a48);
+  a77=(a77-a51);
+  a54=(a31*a77);
+  a54=(a54/a23);
+  a32=(a32*a48);
+  a54=(a54-a32);
+  a81=(a03+a03);
+  a10=(a10*a81);
+  a14=(a14/a13);
+  a46=(a46*a81);
+  a85=(a14-a46);
+  a86=(a10+a85);
+  a87=(a09*a86);
+  a87=(a01-a87);
+  a88=(a18*a86);
+  a88=(a88/a13);
+  a19=(a19*a81);
+  a88=(a88+a19);
+  a87=(a87-a88);
+  a77=(a21*a77);
+  a77=(a25+a77);
+  a77=(a77/a23);
+  a26=(a26*a48);
+  a77=(a77-a26);
+  a87=(a87+a77);
+  a28=(a28*a48);
+  a77=(a27-a28);
+  a87=(a87-a77);
+  a87=(a87/a29);
+  a88=(a04*a86);
+  a88=(a41-a88);
+  a87=(a87+a88);
+  a86=(a08*a86);
+  a86=(a16-a86);
+  a86=(a86/a13);
+  a30=(a30*a81);
+  a86=(a86-a30);
+  a87=(a87+a86);
+  a54=(a54-a87);
+  a33=(a33*a48);
+  a54=(a54+a33);
+  a54=(a54/a37);
+  a87=(a31/a13);
+  a34=(a34*a81);
+  a86=(a87-a34);
+  a20=(a20*a81);
+  a20=(a20/a13);
+  a12=(a12*a81);
+  a88=(a20-a12);
+  a65=(a65*a81);
+  a35=(a35*a65);
+  a11=(a11*a81);
+  a35=(a35+a11);
+  a88=(a88-a35);
+  a88=(a88/a29);
+  a36=(a18/a36);
+  a38=(a38*a65);
+  a65=(a36-a38);
+  a88=(a88+a65);
+  a65=(a09/a13);
+  a39=(a39*a81);
+  a11=(a65-a39);
+  a88=(a88+a11);
+  a86=(a86-a88);
+  a86=(a07*a86);
+  a54=(a54-a86);
+  a86=(a03*a54);
+  a86=(a40-a86);
+  a86=(a86/a23);
+  a78=(a78*a48);
+  a86=(a86-a78);
+  a86=(a86-a51);
+  a88=(a31*a86);
+  a88=(a88/a23);
+  a83=(a83*a48);
+  a88=(a88-a83);
+  a11=(a06*a54);
+  a11=(a11/a13);
+  a75=(a75*a81);
+  a11=(a11+a75);
+  a11=(a11+a85);
+  a85=(a04*a11);
+  a85=(a02-a85);
+  a89=(a08*a11);
+  a89=(a17-a89);
+  a89=(a89/a13);
+  a15=(a15*a81);
+  a89=(a89-a15);
+  a85=(a85+a89);
+  a88=(a88-a85);
+  a88=(a88+a33);
+  a88=(a88/a60);
+  a88=(-a88);
+  if (res[0]!=0) res[0][8]=a88;
+  a88=(a09*a11);
+  a88=(a01-a88);
+  a11=(a18*a11);
+  a11=(a11/a13);
+  a68=(a68*a81);
+  a11=(a11+a68);
+  a88=(a88-a11);
+  a86=(a21*a86);
+  a86=(a80+a86);
+  a86=(a86/a23);
+  a22=(a22*a48);
+  a86=(a86-a22);
+  a88=(a88+a86);
+  a88=(a88-a77);
+  a88=(a88/a60);
+  a88=(-a88);
+  if (res[0]!=0) res[0][9]=a88;
+  if (res[0]!=0) res[0][10]=a00;
+  if (res[0]!=0) res[0][11]=a54;
+  a54=CLIMB_R(1.);
+  if (res[0]!=0) res[0][12]=a54;
+  if (res[0]!=0) res[0][13]=a00;
+  a88=(a03/a13);
+  a77=(a04*a88);
+  a86=(a21*a52);
+  a86=(a86/a23);
+  a11=(a09*a88);
+  a81=(a18*a88);
+  a81=(a81/a13);
+  a11=(a11+a81);
+  a86=(a86-a11);
+  a86=(a86/a29);
+  a77=(a77-a86);
+  a86=(a08*a88);
+  a86=(a86/a13);
+  a77=(a77+a86);
+  a86=(a31*a52);
+  a86=(a86/a23);
+  a77=(a77+a86);
+  a77=(a77/a37);
+  a86=(a06*a77);
+  a86=(a86/a13);
+  a86=(a86+a88);
+  a88=(a04*a86);
+  a11=(a08*a86);
+  a11=(a11/a13);
+  a88=(a88+a11);
+  a11=(a03*a77);
+  a11=(a11/a23);
+  a52=(a52-a11);
+  a11=(a31*a52);
+  a11=(a11/a23);
+  a88=(a88+a11);
+  a88=(a88/a60);
+  a88=(-a88);
+  if (res[0]!=0) res[0][14]=a88;
+  a52=(a21*a52);
+  a52=(a52/a23);
+  a88=(a09*a86);
+  a86=(a18*a86);
+  a86=(a86/a13);
+  a88=(a88+a86);
+  a52=(a52-a88);
+  a52=(a52/a60);
+  a52=(-a52);
+  if (res[0]!=0) res[0][15]=a52;
+  if (res[0]!=0) res[0][16]=a00;
+  if (res[0]!=0) res[0][17]=a77;
+  if (res[0]!=0) res[0][18]=a00;
+  if (res[0]!=0) res[0][19]=a54;
+  a77=(a31*a48);
+  a77=(a77/a23);
+  a52=(a06/a13);
+  a88=(a09*a52);
+  a86=(a18*a52);
+  a86=(a86/a13);
+  a88=(a88+a86);
+  a48=(a21*a48);
+  a48=(a48/a23);
+  a88=(a88+a48);
+  a88=(a88/a29);
+  a48=(a04*a52);
+  a88=(a88+a48);
+  a52=(a08*a52);
+  a52=(a52/a13);
+  a88=(a88+a52);
+  a77=(a77-a88);
+  a77=(a77/a37);
+  a54=(a54-a77);
+  a88=(a03*a54);
+  a88=(a88/a23);
+  a52=(a31*a88);
+  a52=(a52/a23);
+  a54=(a06*a54);
+  a54=(a54/a13);
+  a48=(a04*a54);
+  a86=(a08*a54);
+  a86=(a86/a13);
+  a48=(a48+a86);
+  a52=(a52-a48);
+  a52=(a52/a60);
+  a52=(-a52);
+  if (res[0]!=0) res[0][20]=a52;
+  a52=(a09*a54);
+  a54=(a18*a54);
+  a54=(a54/a13);
+  a52=(a52+a54);
+  a88=(a21*a88);
+  a88=(a88/a23);
+  a52=(a52+a88);
+  a52=(a52/a60);
+  a52=(-a52);
+  if (res[0]!=0) res[0][21]=a52;
+  if (res[0]!=0) res[0][22]=a00;
+  if (res[0]!=0) res[0][23]=a77;
+  if (res[0]!=0) res[0][24]=a00;
+  if (res[0]!=0) res[0][25]=a00;
+  a53=(a53-a49);
+  a55=(a53+a55);
+  a49=(a31*a55);
+  a49=(a49-a25);
+  a49=(a49/a23);
+  a49=(a49+a45);
+  a44=(a44-a42);
+  a44=(a44-a47);
+  a42=(a09*a44);
+  a42=(a42-a41);
+  a45=(a18*a44);
+  a45=(a45-a16);
+  a45=(a45/a13);
+  a45=(a45+a50);
+  a42=(a42+a45);
+  a55=(a21*a55);
+  a55=(a55/a23);
+  a55=(a55+a58);
+  a42=(a42+a55);
+  a42=(a42-a57);
+  a42=(a42/a29);
+  a42=(a01+a42);
+  a55=(a04*a44);
+  a42=(a42+a55);
+  a44=(a08*a44);
+  a44=(a44/a13);
+  a44=(a44+a59);
+  a42=(a42+a44);
+  a49=(a49-a42);
+  a56=(a56-a27);
+  a49=(a49-a56);
+  a49=(a49/a37);
+  a62=(a62-a61);
+  a67=(a67-a64);
+  a70=(a70-a69);
+  a67=(a67+a70);
+  a67=(a67+a71);
+  a67=(a67/a29);
+  a66=(a66-a72);
+  a67=(a67+a66);
+  a74=(a74-a73);
+  a67=(a67+a74);
+  a62=(a62-a67);
+  a62=(a07*a62);
+  a49=(a49-a62);
+  a62=(a03*a49);
+  a62=(a62/a23);
+  a82=(a82-a62);
+  a53=(a53+a82);
+  a82=(a31*a53);
+  a82=(a82-a80);
+  a82=(a82/a23);
+  a82=(a82+a84);
+  a84=(a06*a49);
+  a84=(a40+a84);
+  a84=(a84/a13);
+  a76=(a76-a84);
+  a76=(a76-a47);
+  a47=(a04*a76);
+  a47=(a01+a47);
+  a84=(a08*a76);
+  a84=(a84/a13);
+  a84=(a84+a79);
+  a47=(a47+a84);
+  a82=(a82-a47);
+  a82=(a82-a56);
+  a82=(a82/a60);
+  a82=(-a82);
+  if (res[0]!=0) res[0][26]=a82;
+  a82=(a09*a76);
+  a82=(a82-a02);
+  a76=(a18*a76);
+  a76=(a76-a17);
+  a76=(a76/a13);
+  a76=(a76+a43);
+  a82=(a82+a76);
+  a53=(a21*a53);
+  a53=(a53/a23);
+  a53=(a53+a63);
+  a82=(a82+a53);
+  a82=(a82-a57);
+  a82=(a82/a60);
+  a82=(-a82);
+  if (res[0]!=0) res[0][27]=a82;
+  if (res[0]!=0) res[0][28]=a00;
+  if (res[0]!=0) res[0][29]=a49;
+  if (res[0]!=0) res[0][30]=a00;
+  if (res[0]!=0) res[0][31]=a00;
+  a24=(a24-a05);
+  a24=(a51+a24);
+  a05=(a31*a24);
+  a05=(a05/a23);
+  a05=(a05+a32);
+  a46=(a46-a14);
+  a10=(a10-a46);
+  a14=(a09*a10);
+  a14=(a14-a01);
+  a32=(a18*a10);
+  a32=(a32/a13);
+  a32=(a32+a19);
+  a14=(a14+a32);
+  a24=(a21*a24);
+  a24=(a24-a25);
+  a24=(a24/a23);
+  a24=(a24+a26);
+  a14=(a14+a24);
+  a28=(a28-a27);
+  a14=(a14-a28);
+  a14=(a14/a29);
+  a27=(a04*a10);
+  a27=(a27-a41);
+  a14=(a14+a27);
+  a10=(a08*a10);
+  a10=(a10-a16);
+  a10=(a10/a13);
+  a10=(a10+a30);
+  a14=(a14+a10);
+  a05=(a05-a14);
+  a05=(a05-a33);
+  a05=(a05/a37);
+  a34=(a34-a87);
+  a12=(a12-a20);
+  a35=(a35+a12);
+  a35=(a35/a29);
+  a38=(a38-a36);
+  a35=(a35+a38);
+  a39=(a39-a65);
+  a35=(a35+a39);
+  a34=(a34-a35);
+  a07=(a07*a34);
+  a05=(a05-a07);
+  a03=(a03*a05);
+  a40=(a40+a03);
+  a40=(a40/a23);
+  a78=(a78-a40);
+  a51=(a51+a78);
+  a31=(a31*a51);
+  a31=(a31/a23);
+  a31=(a31+a83);
+  a06=(a06*a05);
+  a06=(a06/a13);
+  a75=(a75-a06);
+  a75=(a75-a46);
+  a04=(a04*a75);
+  a04=(a04-a02);
+  a08=(a08*a75);
+  a08=(a08-a17);
+  a08=(a08/a13);
+  a08=(a08+a15);
+  a04=(a04+a08);
+  a31=(a31-a04);
+  a31=(a31-a33);
+  a31=(a31/a60);
+  a31=(-a31);
+  if (res[0]!=0) res[0][32]=a31;
+  a09=(a09*a75);
+  a09=(a09-a01);
+  a18=(a18*a75);
+  a18=(a18/a13);
+  a18=(a18+a68);
+  a09=(a09+a18);
+  a21=(a21*a51);
+  a21=(a21-a80);
+  a21=(a21/a23);
+  a21=(a21+a22);
+  a09=(a09+a21);
+  a09=(a09-a28);
+  a09=(a09/a60);
+  a09=(-a09);
+  if (res[0]!=0) res[0][33]=a09;
+  if (res[0]!=0) res[0][34]=a00;
+  if (res[0]!=0) res[0][35]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f30(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "df_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_neg_mass:(x[6],p[13])->(M[2x2]) */
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f31(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_mass_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_mass_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_mass_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_mass_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_mass_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_mass_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_mass_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_mass_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_mass_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_neg_mass_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_mass_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_mass_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_mass_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_mass_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_neg_guards:(x[6],p[13])->(g[7]) */
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24;
+  a00=CLIMB_R(5.0000000000000003e-02);
+  a01=arg[1][1];
+  a00=(a00*a01);
+  a02=arg[0][0];
+  a03=arg[0][4];
+  a02=(a02-a03);
+  a03=casadi_sq(a02);
+  a04=arg[0][1];
+  a05=arg[0][5];
+  a04=(a04-a05);
+  a05=casadi_sq(a04);
+  a06=(a03+a05);
+  a07=CLIMB_F(sqrt)(a06);
+  a00=(a00-a07);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=arg[1][5];
+  a08=arg[0][2];
+  a09=(a08*a02);
+  a09=(a09/a07);
+  a10=arg[0][3];
+  a11=arg[1][3];
+  a12=(a11*a02);
+  a13=(a11*a04);
+  a14=arg[1][9];
+  a15=(a14*a02);
+  a16=(a10*a02);
+  a16=(a16/a06);
+  a08=(a08*a04);
+  a08=(a08/a06);
+  a16=(a16-a08);
+  a17=(a15*a16);
+  a13=(a13+a17);
+  a17=arg[1][6];
+  a18=(a17*a02);
+  a19=(a18*a16);
+  a19=(a19/a06);
+  a13=(a13+a19);
+  a19=(a00*a04);
+  a20=(a10*a04);
+  a20=(a20/a07);
+  a20=(a09+a20);
+  a19=(a19*a20);
+  a19=(a19/a07);
+  a13=(a13+a19);
+  a19=(a11*a01);
+  a21=(a19*a04);
+  a21=(a21/a07);
+  a13=(a13-a21);
+  a21=arg[1][11];
+  a13=(a13/a21);
+  a13=(a12-a13);
+  a22=(a14*a04);
+  a23=(a22*a16);
+  a13=(a13-a23);
+  a23=(a17*a04);
+  a16=(a23*a16);
+  a16=(a16/a06);
+  a13=(a13-a16);
+  a16=(a00*a02);
+  a20=(a16*a20);
+  a20=(a20/a07);
+  a13=(a13+a20);
+  a19=(a19*a02);
+  a19=(a19/a07);
+  a13=(a13-a19);
+  a20=(a16*a04);
+  a20=(a20/a06);
+  a17=(a17*a03);
+  a24=casadi_sq(a06);
+  a17=(a17/a24);
+  a14=(a14*a03);
+  a14=(a14/a06);
+  a17=(a17+a14);
+  a05=(a00*a05);
+  a05=(a05/a06);
+  a17=(a17+a05);
+  a17=(a17/a21);
+  a18=(a18*a04);
+  a18=(a18/a24);
+  a17=(a17+a18);
+  a15=(a15*a04);
+  a15=(a15/a06);
+  a17=(a17+a15);
+  a20=(a20-a17);
+  a13=(a13/a20);
+  a10=(a10-a13);
+  a04=(a04*a10);
+  a04=(a04/a07);
+  a09=(a09+a04);
+  a00=(a00*a09);
+  a04=(a01-a07);
+  a11=(a11*a04);
+  a00=(a00-a11);
+  if (res[0]!=0) res[0][1]=a00;
+  a01=(a07-a01);
+  if (res[0]!=0) res[0][2]=a01;
+  a02=(a02*a10);
+  a02=(a02/a06);
+  a02=(a02-a08);
+  a22=(a22*a02);
+  a12=(a12-a22);
+  a23=(a23*a02);
+  a23=(a23/a06);
+  a12=(a12-a23);
+  a16=(a16*a09);
+  a16=(a16/a07);
+  a12=(a12+a16);
+  a12=(a12-a19);
+  if (res[0]!=0) res[0][3]=a12;
+  if (res[0]!=0) res[0][4]=a13;
+  if (res[0]!=0) res[0][5]=a13;
+  if (res[0]!=0) res[0][6]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f32(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_guards_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_guards_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_guards_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_guards_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_guards_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_guards_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_guards_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_guards_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_guards_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_neg_guards_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_guards_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_guards_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_guards_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_guards_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_guards_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_guards_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_neg_fg:(x[6],pc[16])->(xdot[6],g[7]) */
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=arg[0][2];
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0][3];
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[1][3];
+  a03=arg[0][0];
+  a04=arg[0][4];
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=arg[1][9];
+  a06=arg[0][1];
+  a07=arg[0][5];
+  a06=(a06-a07);
+  a07=(a05*a06);
+  a08=(a02*a06);
+  a09=(a05*a03);
+  a10=(a01*a03);
+  a11=casadi_sq(a03);
+  a12=casadi_sq(a06);
+  a13=(a11+a12);
+  a10=(a10/a13);
+  a14=(a00*a06);
+  a14=(a14/a13);
+  a10=(a10-a14);
+  a15=(a09*a10);
+  a15=(a08+a15);
+  a16=arg[1][6];
+  a17=(a16*a03);
+  a18=(a17*a10);
+  a18=(a18/a13);
+  a15=(a15+a18);
+  a18=arg[1][5];
+  a19=(a18*a06);
+  a00=(a00*a03);
+  a20=CLIMB_F(sqrt)(a13);
+  a00=(a00/a20);
+  a21=(a01*a06);
+  a21=(a21/a20);
+  a21=(a00+a21);
+  a22=(a19*a21);
+  a22=(a22/a20);
+  a15=(a15+a22);
+  a22=arg[1][13];
+  a23=(a22*a06);
+  a23=(a23/a20);
+  a15=(a15-a23);
+  a24=arg[1][11];
+  a15=(a15/a24);
+  a15=(a04-a15);
+  a25=(a07*a10);
+  a15=(a15-a25);
+  a25=(a16*a06);
+  a10=(a25*a10);
+  a10=(a10/a13);
+  a15=(a15-a10);
+  a10=(a18*a03);
+  a21=(a10*a21);
+  a21=(a21/a20);
+  a15=(a15+a21);
+  a22=(a22*a03);
+  a22=(a22/a20);
+  a15=(a15-a22);
+  a21=(a10*a06);
+  a21=(a21/a13);
+  a16=(a16*a11);
+  a26=casadi_sq(a13);
+  a16=(a16/a26);
+  a05=(a05*a11);
+  a05=(a05/a13);
+  a16=(a16+a05);
+  a12=(a18*a12);
+  a12=(a12/a13);
+  a16=(a16+a12);
+  a16=(a16/a24);
+  a24=(a17*a06);
+  a24=(a24/a26);
+  a16=(a16+a24);
+  a24=(a09*a06);
+  a24=(a24/a13);
+  a16=(a16+a24);
+  a21=(a21-a16);
+  a15=(a15/a21);
+  a01=(a01-a15);
+  a03=(a03*a01);
+  a03=(a03/a13);
+  a03=(a03-a14);
+  a07=(a07*a03);
+  a04=(a04-a07);
+  a25=(a25*a03);
+  a25=(a25/a13);
+  a04=(a04-a25);
+  a06=(a06*a01);
+  a06=(a06/a20);
+  a00=(a00+a06);
+  a10=(a10*a00);
+  a10=(a10/a20);
+  a04=(a04+a10);
+  a04=(a04-a22);
+  a22=arg[1][0];
+  a10=(a04/a22);
+  a10=(-a10);
+  if (res[0]!=0) res[0][2]=a10;
+  a10=arg[1][14];
+  a10=(a10+a08);
+  a09=(a09*a03);
+  a10=(a10+a09);
+  a17=(a17*a03);
+  a17=(a17/a13);
+  a10=(a10+a17);
+  a19=(a19*a00);
+  a19=(a19/a20);
+  a10=(a10+a19);
+  a10=(a10-a23);
+  a10=(a10/a22);
+  a10=(-a10);
+  if (res[0]!=0) res[0][3]=a10;
+  a10=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a10;
+  if (res[0]!=0) res[0][5]=a15;
+  a10=arg[1][15];
+  a10=(a10-a20);
+  if (res[1]!=0) res[1][0]=a10;
+  a18=(a18*a00);
+  a00=arg[1][1];
+  a10=(a00-a20);
+  a02=(a02*a10);
+  a18=(a18-a02);
+  if (res[1]!=0) res[1][1]=a18;
+  a20=(a20-a00);
+  if (res[1]!=0) res[1][2]=a20;
+  if (res[1]!=0) res[1][3]=a04;
+  if (res[1]!=0) res[1][4]=a15;
+  if (res[1]!=0) res[1][5]=a15;
+  if (res[1]!=0) res[1][6]=a15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f33(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_fg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_fg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_fg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_fg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_fg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_fg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_fg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_fg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_fg_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_neg_fg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_fg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "pc";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_fg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    case 1: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_fg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s10;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_fg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_neg_rates:(x[6],xdot[6],p[13])->(dg_dt[7]) */
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72;
+  a00=arg[0][0];
+  a01=arg[0][4];
+  a00=(a00-a01);
+  a01=casadi_sq(a00);
+  a02=arg[0][1];
+  a03=arg[0][5];
+  a02=(a02-a03);
+  a03=casadi_sq(a02);
+  a04=(a01+a03);
+  a05=CLIMB_F(sqrt)(a04);
+  a06=(a00/a05);
+  a07=arg[1][4];
+  a08=(a06*a07);
+  a09=arg[1][0];
+  a06=(a06*a09);
+  a10=(a02/a05);
+  a11=arg[1][1];
+  a12=(a10*a11);
+  a06=(a06+a12);
+  a12=(a08-a06);
+  a13=arg[1][5];
+  a10=(a10*a13);
+  a12=(a12+a10);
+  if (res[0]!=0) res[0][0]=a12;
+  a12=arg[2][5];
+  a14=arg[2][3];
+  a15=(a14*a00);
+  a16=(a14*a02);
+  a17=arg[2][9];
+  a18=(a17*a00);
+  a19=arg[0][3];
+  a20=(a19*a00);
+  a20=(a20/a04);
+  a21=arg[0][2];
+  a22=(a21*a02);
+  a22=(a22/a04);
+  a23=(a20-a22);
+  a24=(a18*a23);
+  a16=(a16+a24);
+  a24=arg[2][6];
+  a25=(a24*a00);
+  a26=(a25*a23);
+  a26=(a26/a04);
+  a16=(a16+a26);
+  a27=(a12*a02);
+  a28=(a21*a00);
+  a28=(a28/a05);
+  a29=(a19*a02);
+  a29=(a29/a05);
+  a30=(a28+a29);
+  a31=(a27*a30);
+  a31=(a31/a05);
+  a16=(a16+a31);
+  a32=arg[2][1];
+  a32=(a14*a32);
+  a33=(a32*a02);
+  a33=(a33/a05);
+  a16=(a16-a33);
+  a34=arg[2][11];
+  a16=(a16/a34);
+  a15=(a15-a16);
+  a16=(a17*a02);
+  a35=(a16*a23);
+  a15=(a15-a35);
+  a35=(a24*a02);
+  a36=(a35*a23);
+  a36=(a36/a04);
+  a15=(a15-a36);
+  a37=(a12*a00);
+  a38=(a37*a30);
+  a38=(a38/a05);
+  a15=(a15+a38);
+  a39=(a32*a00);
+  a39=(a39/a05);
+  a15=(a15-a39);
+  a40=(a37*a02);
+  a40=(a40/a04);
+  a41=(a24*a01);
+  a42=casadi_sq(a04);
+  a41=(a41/a42);
+  a01=(a17*a01);
+  a01=(a01/a04);
+  a43=(a41+a01);
+  a03=(a12*a03);
+  a03=(a03/a04);
+  a43=(a43+a03);
+  a43=(a43/a34);
+  a44=(a25*a02);
+  a44=(a44/a42);
+  a43=(a43+a44);
+  a45=(a18*a02);
+  a45=(a45/a04);
+  a43=(a43+a45);
+  a43=(a40-a43);
+  a15=(a15/a43);
+  a46=(a15/a43);
+  a47=(a12/a05);
+  a48=(a02*a47);
+  a49=(a46*a48);
+  a50=(a49/a04);
+  a51=(a02*a50);
+  a52=(a12*a51);
+  a51=(a17*a51);
+  a53=(a49/a42);
+  a54=(a02*a53);
+  a54=(a24*a54);
+  a51=(a51+a54);
+  a52=(a52-a51);
+  a51=(a48/a43);
+  a54=(a51/a05);
+  a55=(a32*a54);
+  a52=(a52+a55);
+  a55=(a30*a54);
+  a55=(a12*a55);
+  a52=(a52-a55);
+  a55=(a51/a34);
+  a56=(a55/a04);
+  a57=(a23*a56);
+  a57=(a24*a57);
+  a52=(a52+a57);
+  a57=(a51/a04);
+  a58=(a35*a57);
+  a59=(a16*a51);
+  a58=(a58+a59);
+  a56=(a25*a56);
+  a58=(a58+a56);
+  a56=(a18*a55);
+  a58=(a58+a56);
+  a56=(a58/a04);
+  a59=(a19*a56);
+  a52=(a52+a59);
+  a59=(a23*a55);
+  a59=(a17*a59);
+  a52=(a52+a59);
+  a59=(a14*a51);
+  a52=(a52-a59);
+  a59=(a00+a00);
+  a60=(a05+a05);
+  a61=(a14/a60);
+  a45=(a45/a04);
+  a62=(a45*a49);
+  a61=(a61+a62);
+  a03=(a03/a04);
+  a62=(a49/a34);
+  a63=(a03*a62);
+  a61=(a61+a63);
+  a01=(a01/a04);
+  a63=(a01*a62);
+  a61=(a61+a63);
+  a63=(a04+a04);
+  a44=(a44/a42);
+  a64=(a44*a49);
+  a41=(a41/a42);
+  a65=(a41*a62);
+  a64=(a64+a65);
+  a64=(a63*a64);
+  a61=(a61+a64);
+  a40=(a40/a04);
+  a49=(a40*a49);
+  a61=(a61-a49);
+  a36=(a36/a04);
+  a49=(a36*a51);
+  a61=(a61-a49);
+  a26=(a26/a04);
+  a49=(a26*a55);
+  a61=(a61-a49);
+  a49=(a22/a04);
+  a64=(a49*a58);
+  a61=(a61+a64);
+  a20=(a20/a04);
+  a58=(a20*a58);
+  a61=(a61-a58);
+  a38=(a38/a05);
+  a58=(a38*a51);
+  a15=(a19-a15);
+  a64=(a02*a15);
+  a64=(a64/a05);
+  a65=(a64/a05);
+  a66=(a65*a12);
+  a39=(a39/a05);
+  a67=(a39*a51);
+  a66=(a66+a67);
+  a58=(a58-a66);
+  a33=(a33/a05);
+  a66=(a33*a55);
+  a58=(a58+a66);
+  a31=(a31/a05);
+  a66=(a31*a55);
+  a58=(a58-a66);
+  a29=(a29/a05);
+  a66=(a55/a05);
+  a67=(a27*a66);
+  a54=(a37*a54);
+  a67=(a67-a54);
+  a54=(a29*a67);
+  a58=(a58-a54);
+  a54=(a28/a05);
+  a68=(a12+a67);
+  a69=(a54*a68);
+  a58=(a58-a69);
+  a58=(a58/a60);
+  a61=(a61+a58);
+  a58=(a62/a04);
+  a69=(a17*a58);
+  a62=(a62/a42);
+  a62=(a24*a62);
+  a69=(a69+a62);
+  a69=(a61-a69);
+  a69=(a59*a69);
+  a52=(a52+a69);
+  a68=(a68/a05);
+  a69=(a21*a68);
+  a52=(a52+a69);
+  a69=(a52*a09);
+  a47=(a15*a47);
+  a62=(a18*a50);
+  a47=(a47-a62);
+  a53=(a25*a53);
+  a47=(a47-a53);
+  a50=(a37*a50);
+  a47=(a47+a50);
+  a57=(a23*a57);
+  a57=(a24*a57);
+  a47=(a47+a57);
+  a51=(a23*a51);
+  a51=(a17*a51);
+  a47=(a47+a51);
+  a51=(a32*a66);
+  a47=(a47-a51);
+  a67=(a67/a05);
+  a51=(a19*a67);
+  a47=(a47+a51);
+  a66=(a30*a66);
+  a66=(a12*a66);
+  a47=(a47+a66);
+  a66=(a21*a56);
+  a47=(a47-a66);
+  a55=(a14*a55);
+  a47=(a47+a55);
+  a55=(a02+a02);
+  a58=(a12*a58);
+  a61=(a61-a58);
+  a61=(a55*a61);
+  a47=(a47+a61);
+  a61=(a47*a11);
+  a69=(a69+a61);
+  a68=(a00*a68);
+  a61=(a02*a56);
+  a68=(a68-a61);
+  a61=arg[1][2];
+  a68=(a68*a61);
+  a69=(a69+a68);
+  a67=(a02*a67);
+  a48=(a48+a67);
+  a56=(a00*a56);
+  a48=(a48+a56);
+  a56=arg[1][3];
+  a48=(a48*a56);
+  a69=(a69+a48);
+  a52=(a52*a07);
+  a69=(a69-a52);
+  a47=(a47*a13);
+  a69=(a69-a47);
+  if (res[0]!=0) res[0][1]=a69;
+  a06=(a06-a08);
+  a06=(a06-a10);
+  if (res[0]!=0) res[0][2]=a06;
+  a28=(a28+a64);
+  a64=(a28/a05);
+  a64=(a12*a64);
+  a06=(a35/a04);
+  a06=(a06+a16);
+  a10=(a06/a04);
+  a08=(a15*a10);
+  a64=(a64-a08);
+  a08=(a37/a05);
+  a69=(a08/a05);
+  a47=(a02*a69);
+  a10=(a00*a10);
+  a47=(a47-a10);
+  a10=(a46*a47);
+  a52=(a10/a04);
+  a48=(a02*a52);
+  a67=(a17*a48);
+  a64=(a64-a67);
+  a67=(a10/a42);
+  a68=(a02*a67);
+  a68=(a24*a68);
+  a64=(a64-a68);
+  a48=(a12*a48);
+  a64=(a64+a48);
+  a48=-CLIMB_R(1.);
+  a68=(a47/a43);
+  a48=(a48+a68);
+  a58=(a48/a05);
+  a58=(a32*a58);
+  a64=(a64+a58);
+  a58=(a68/a05);
+  a66=(a30*a58);
+  a66=(a12*a66);
+  a64=(a64-a66);
+  a66=(a68/a34);
+  a51=(a66/a05);
+  a57=(a27*a51);
+  a58=(a37*a58);
+  a57=(a57-a58);
+  a58=(a08+a57);
+  a50=(a58/a05);
+  a53=(a21*a50);
+  a64=(a64+a53);
+  a53=(a66/a04);
+  a62=(a23*a53);
+  a62=(a24*a62);
+  a64=(a64+a62);
+  a62=(a00*a15);
+  a62=(a62/a04);
+  a22=(a62-a22);
+  a70=(a35*a22);
+  a70=(a70/a04);
+  a70=(a70/a04);
+  a62=(a62/a04);
+  a62=(a62*a06);
+  a70=(a70+a62);
+  a62=(a45*a10);
+  a70=(a70+a62);
+  a62=(a10/a34);
+  a71=(a03*a62);
+  a70=(a70+a71);
+  a71=(a01*a62);
+  a70=(a70+a71);
+  a71=(a44*a10);
+  a72=(a41*a62);
+  a71=(a71+a72);
+  a71=(a63*a71);
+  a70=(a70+a71);
+  a10=(a40*a10);
+  a70=(a70-a10);
+  a10=(a36*a68);
+  a70=(a70-a10);
+  a10=(a38*a68);
+  a28=(a37*a28);
+  a28=(a28/a05);
+  a28=(a28/a05);
+  a65=(a65*a08);
+  a28=(a28+a65);
+  a48=(a39*a48);
+  a28=(a28+a48);
+  a10=(a10-a28);
+  a28=(a33*a66);
+  a10=(a10+a28);
+  a28=(a31*a66);
+  a10=(a10-a28);
+  a28=(a29*a57);
+  a10=(a10-a28);
+  a58=(a54*a58);
+  a10=(a10-a58);
+  a10=(a10/a60);
+  a70=(a70+a10);
+  a10=(a26*a66);
+  a70=(a70-a10);
+  a10=(a68/a04);
+  a58=(a35*a10);
+  a28=(a16*a68);
+  a58=(a58+a28);
+  a53=(a25*a53);
+  a58=(a58+a53);
+  a53=(a18*a66);
+  a58=(a58+a53);
+  a06=(a06-a58);
+  a53=(a49*a06);
+  a70=(a70-a53);
+  a53=(a20*a58);
+  a70=(a70-a53);
+  a53=(a62/a04);
+  a28=(a17*a53);
+  a62=(a62/a42);
+  a62=(a24*a62);
+  a28=(a28+a62);
+  a28=(a70-a28);
+  a28=(a59*a28);
+  a64=(a64+a28);
+  a58=(a58/a04);
+  a28=(a19*a58);
+  a64=(a64+a28);
+  a28=(a23*a66);
+  a28=(a17*a28);
+  a64=(a64+a28);
+  a28=CLIMB_R(1.);
+  a28=(a28-a68);
+  a28=(a14*a28);
+  a64=(a64+a28);
+  a28=(a64*a09);
+  a15=(a15*a69);
+  a69=(a22/a04);
+  a69=(a24*a69);
+  a15=(a15-a69);
+  a69=(a18*a52);
+  a15=(a15-a69);
+  a67=(a25*a67);
+  a15=(a15-a67);
+  a52=(a37*a52);
+  a15=(a15+a52);
+  a10=(a23*a10);
+  a10=(a24*a10);
+  a15=(a15+a10);
+  a68=(a23*a68);
+  a68=(a17*a68);
+  a15=(a15+a68);
+  a68=(a32*a51);
+  a15=(a15-a68);
+  a57=(a57/a05);
+  a68=(a19*a57);
+  a15=(a15+a68);
+  a51=(a30*a51);
+  a51=(a12*a51);
+  a15=(a15+a51);
+  a06=(a06/a04);
+  a51=(a21*a06);
+  a15=(a15+a51);
+  a53=(a12*a53);
+  a70=(a70-a53);
+  a70=(a55*a70);
+  a15=(a15+a70);
+  a66=(a14*a66);
+  a15=(a15+a66);
+  a22=(a17*a22);
+  a15=(a15-a22);
+  a22=(a15*a11);
+  a28=(a28+a22);
+  a50=(a00*a50);
+  a06=(a02*a06);
+  a50=(a50+a06);
+  a50=(a50*a61);
+  a28=(a28+a50);
+  a57=(a02*a57);
+  a47=(a47+a57);
+  a58=(a00*a58);
+  a47=(a47+a58);
+  a47=(a47*a56);
+  a28=(a28+a47);
+  a64=(a64*a07);
+  a28=(a28-a64);
+  a15=(a15*a13);
+  a28=(a28-a15);
+  if (res[0]!=0) res[0][3]=a28;
+  a28=(a46/a04);
+  a15=(a02*a28);
+  a64=(a17*a15);
+  a47=(a46/a42);
+  a58=(a02*a47);
+  a58=(a24*a58);
+  a64=(a64+a58);
+  a15=(a12*a15);
+  a64=(a64-a15);
+  a15=(CLIMB_R(1.)/a43);
+  a58=(a15/a05);
+  a58=(a32*a58);
+  a64=(a64-a58);
+  a58=(CLIMB_R(1.)/a05);
+  a58=(a58/a43);
+  a57=(a30*a58);
+  a57=(a12*a57);
+  a64=(a64+a57);
+  a58=(a37*a58);
+  a57=(a15/a34);
+  a50=(a57/a05);
+  a27=(a27*a50);
+  a58=(a58-a27);
+  a05=(a58/a05);
+  a27=(a21*a05);
+  a64=(a64+a27);
+  a27=(a57/a04);
+  a06=(a23*a27);
+  a06=(a24*a06);
+  a64=(a64-a06);
+  a34=(a46/a34);
+  a06=(a34/a04);
+  a22=(a17*a06);
+  a42=(a34/a42);
+  a42=(a24*a42);
+  a22=(a22+a42);
+  a40=(a40*a46);
+  a45=(a45*a46);
+  a03=(a03*a34);
+  a45=(a45+a03);
+  a01=(a01*a34);
+  a45=(a45+a01);
+  a44=(a44*a46);
+  a41=(a41*a34);
+  a44=(a44+a41);
+  a63=(a63*a44);
+  a45=(a45+a63);
+  a40=(a40-a45);
+  a36=(a36/a43);
+  a40=(a40+a36);
+  a39=(a39/a43);
+  a38=(a38/a43);
+  a39=(a39-a38);
+  a33=(a33*a57);
+  a39=(a39-a33);
+  a31=(a31*a57);
+  a39=(a39+a31);
+  a29=(a29*a58);
+  a39=(a39-a29);
+  a54=(a54*a58);
+  a39=(a39-a54);
+  a39=(a39/a60);
+  a40=(a40+a39);
+  a26=(a26*a57);
+  a40=(a40+a26);
+  a15=(a15/a04);
+  a35=(a35*a15);
+  a16=(a16/a43);
+  a35=(a35+a16);
+  a27=(a25*a27);
+  a35=(a35+a27);
+  a27=(a18*a57);
+  a35=(a35+a27);
+  a49=(a49*a35);
+  a40=(a40-a49);
+  a20=(a20*a35);
+  a40=(a40+a20);
+  a22=(a22+a40);
+  a59=(a59*a22);
+  a64=(a64+a59);
+  a35=(a35/a04);
+  a04=(a19*a35);
+  a64=(a64-a04);
+  a04=(a23*a57);
+  a04=(a17*a04);
+  a64=(a64-a04);
+  a04=(a14/a43);
+  a64=(a64+a04);
+  a09=(a64*a09);
+  a18=(a18*a28);
+  a25=(a25*a47);
+  a18=(a18+a25);
+  a37=(a37*a28);
+  a18=(a18-a37);
+  a15=(a23*a15);
+  a24=(a24*a15);
+  a18=(a18-a24);
+  a23=(a23/a43);
+  a17=(a17*a23);
+  a18=(a18-a17);
+  a32=(a32*a50);
+  a18=(a18+a32);
+  a19=(a19*a05);
+  a18=(a18+a19);
+  a30=(a30*a50);
+  a30=(a12*a30);
+  a18=(a18-a30);
+  a21=(a21*a35);
+  a18=(a18+a21);
+  a12=(a12*a06);
+  a12=(a12+a40);
+  a55=(a55*a12);
+  a18=(a18+a55);
+  a14=(a14*a57);
+  a18=(a18-a14);
+  a11=(a18*a11);
+  a09=(a09+a11);
+  a11=(a00*a05);
+  a14=(a02*a35);
+  a11=(a11+a14);
+  a11=(a11*a61);
+  a09=(a09+a11);
+  a02=(a02*a05);
+  a00=(a00*a35);
+  a02=(a02-a00);
+  a02=(a02*a56);
+  a09=(a09+a02);
+  a64=(a64*a07);
+  a09=(a09-a64);
+  a18=(a18*a13);
+  a09=(a09-a18);
+  if (res[0]!=0) res[0][4]=a09;
+  if (res[0]!=0) res[0][5]=a09;
+  if (res[0]!=0) res[0][6]=a09;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f34(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_rates_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_rates_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_rates_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_rates_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_rates_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_rates_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_rates_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_rates_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_rates_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_neg_rates_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_rates_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "xdot";
+    case 2: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_rates_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_rates_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s6;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_rates_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_neg_times:(p[13])->(ts_tmax[2]) */
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0][0];
+  a1=arg[0][3];
+  a0=(a0/a1);
+  a0=CLIMB_F(sqrt)(a0);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=CLIMB_R(40.);
+  a1=arg[0][1];
+  a2=arg[0][4];
+  a1=(a1/a2);
+  a1=CLIMB_F(sqrt)(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][1]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f35(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_times_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_times_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_times_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_times_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_times_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_times_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_times_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_times_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_times_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_neg_times_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_times_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_times_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "ts_tmax";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_times_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_times_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_times_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_times_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_neg_contact:(x[6],p[13])->(nt[2]) */
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[1][3];
+  a01=arg[0][0];
+  a02=arg[0][4];
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[1][9];
+  a04=arg[0][1];
+  a05=arg[0][5];
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=arg[0][3];
+  a07=(a00*a04);
+  a08=(a03*a01);
+  a09=(a06*a01);
+  a10=casadi_sq(a01);
+  a11=casadi_sq(a04);
+  a12=(a10+a11);
+  a09=(a09/a12);
+  a13=arg[0][2];
+  a14=(a13*a04);
+  a14=(a14/a12);
+  a09=(a09-a14);
+  a15=(a08*a09);
+  a15=(a07+a15);
+  a16=arg[1][6];
+  a17=(a16*a01);
+  a18=(a17*a09);
+  a18=(a18/a12);
+  a15=(a15+a18);
+  a18=arg[1][5];
+  a19=(a18*a04);
+  a13=(a13*a01);
+  a20=CLIMB_F(sqrt)(a12);
+  a13=(a13/a20);
+  a21=(a06*a04);
+  a21=(a21/a20);
+  a21=(a13+a21);
+  a22=(a19*a21);
+  a22=(a22/a20);
+  a15=(a15+a22);
+  a22=arg[1][1];
+  a00=(a00*a22);
+  a22=(a00*a04);
+  a22=(a22/a20);
+  a15=(a15-a22);
+  a23=arg[1][11];
+  a15=(a15/a23);
+  a15=(a02-a15);
+  a24=(a05*a09);
+  a15=(a15-a24);
+  a24=(a16*a04);
+  a09=(a24*a09);
+  a09=(a09/a12);
+  a15=(a15-a09);
+  a09=(a18*a01);
+  a21=(a09*a21);
+  a21=(a21/a20);
+  a15=(a15+a21);
+  a00=(a00*a01);
+  a00=(a00/a20);
+  a15=(a15-a00);
+  a21=(a09*a04);
+  a21=(a21/a12);
+  a16=(a16*a10);
+  a25=casadi_sq(a12);
+  a16=(a16/a25);
+  a03=(a03*a10);
+  a03=(a03/a12);
+  a16=(a16+a03);
+  a18=(a18*a11);
+  a18=(a18/a12);
+  a16=(a16+a18);
+  a16=(a16/a23);
+  a23=(a17*a04);
+  a23=(a23/a25);
+  a16=(a16+a23);
+  a23=(a08*a04);
+  a23=(a23/a12);
+  a16=(a16+a23);
+  a21=(a21-a16);
+  a15=(a15/a21);
+  a06=(a06-a15);
+  a01=(a01*a06);
+  a01=(a01/a12);
+  a01=(a01-a14);
+  a05=(a05*a01);
+  a02=(a02-a05);
+  a24=(a24*a01);
+  a24=(a24/a12);
+  a02=(a02-a24);
+  a04=(a04*a06);
+  a04=(a04/a20);
+  a13=(a13+a04);
+  a09=(a09*a13);
+  a09=(a09/a20);
+  a02=(a02+a09);
+  a02=(a02-a00);
+  if (res[0]!=0) res[0][0]=a02;
+  a08=(a08*a01);
+  a07=(a07+a08);
+  a17=(a17*a01);
+  a17=(a17/a12);
+  a07=(a07+a17);
+  a19=(a19*a13);
+  a19=(a19/a20);
+  a07=(a07+a19);
+  a07=(a07-a22);
+  if (res[0]!=0) res[0][1]=a07;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f36(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_contact_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_contact_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_contact_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_contact_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_contact_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_contact_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_contact_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_contact_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_contact_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_neg_contact_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_contact_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_contact_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "nt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_contact_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_contact_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_contact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_contact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_stance_slip_neg_enabled:(x[6],p[13])->(enabled[7]) */
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a00;
+  a01=-CLIMB_R(1.5000000000000000e+00);
+  a02=arg[1][10];
+  a01=(a01+a02);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=CLIMB_R(5.0000000000000000e-01);
+  a01=(a01-a02);
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a00;
+  a00=arg[1][9];
+  a01=arg[0][1];
+  a02=arg[0][5];
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[0][0];
+  a04=arg[0][4];
+  a03=(a03-a04);
+  a04=arg[0][3];
+  a05=(a04*a03);
+  a06=casadi_sq(a03);
+  a07=casadi_sq(a01);
+  a08=(a06+a07);
+  a05=(a05/a08);
+  a09=arg[0][2];
+  a10=(a09*a01);
+  a10=(a10/a08);
+  a05=(a05-a10);
+  a11=(a02*a05);
+  a12=arg[1][3];
+  a13=(a12*a03);
+  a14=(a12*a01);
+  a15=(a00*a03);
+  a16=(a15*a05);
+  a14=(a14+a16);
+  a16=arg[1][6];
+  a17=(a16*a03);
+  a18=(a17*a05);
+  a18=(a18/a08);
+  a14=(a14+a18);
+  a18=arg[1][5];
+  a19=(a18*a01);
+  a09=(a09*a03);
+  a20=CLIMB_F(sqrt)(a08);
+  a09=(a09/a20);
+  a21=(a04*a01);
+  a21=(a21/a20);
+  a21=(a09+a21);
+  a19=(a19*a21);
+  a19=(a19/a20);
+  a14=(a14+a19);
+  a19=arg[1][1];
+  a12=(a12*a19);
+  a19=(a12*a01);
+  a19=(a19/a20);
+  a14=(a14-a19);
+  a19=arg[1][11];
+  a14=(a14/a19);
+  a22=(a13+a14);
+  a22=(a11-a22);
+  a23=(a16*a01);
+  a05=(a23*a05);
+  a05=(a05/a08);
+  a22=(a22+a05);
+  a24=(a18*a03);
+  a21=(a24*a21);
+  a21=(a21/a20);
+  a22=(a22-a21);
+  a12=(a12*a03);
+  a12=(a12/a20);
+  a22=(a22+a12);
+  a17=(a17*a01);
+  a25=casadi_sq(a08);
+  a17=(a17/a25);
+  a16=(a16*a06);
+  a16=(a16/a25);
+  a00=(a00*a06);
+  a00=(a00/a08);
+  a16=(a16+a00);
+  a18=(a18*a07);
+  a18=(a18/a08);
+  a16=(a16+a18);
+  a16=(a16/a19);
+  a19=(a17-a16);
+  a15=(a15*a01);
+  a15=(a15/a08);
+  a19=(a19+a15);
+  a18=(a24*a01);
+  a18=(a18/a08);
+  a19=(a19-a18);
+  a22=(a22/a19);
+  a19=(a04-a22);
+  a07=(a03*a19);
+  a07=(a07/a08);
+  a07=(a07-a10);
+  a00=(a02*a07);
+  a00=(a00-a13);
+  a07=(a23*a07);
+  a07=(a07/a08);
+  a00=(a00+a07);
+  a19=(a01*a19);
+  a19=(a19/a20);
+  a19=(a09+a19);
+  a19=(a24*a19);
+  a19=(a19/a20);
+  a00=(a00-a19);
+  a00=(a00+a12);
+  a19=casadi_fmin(a00,a22);
+  a14=(a13-a14);
+  a14=(a14-a11);
+  a14=(a14-a05);
+  a14=(a14+a21);
+  a14=(a14-a12);
+  a16=(a16+a17);
+  a16=(a16+a15);
+  a15=(a18-a16);
+  a14=(a14/a15);
+  a04=(a04-a14);
+  a03=(a03*a04);
+  a03=(a03/a08);
+  a03=(a03-a10);
+  a02=(a02*a03);
+  a13=(a13-a02);
+  a23=(a23*a03);
+  a23=(a23/a08);
+  a13=(a13-a23);
+  a01=(a01*a04);
+  a01=(a01/a20);
+  a09=(a09+a01);
+  a24=(a24*a09);
+  a24=(a24/a20);
+  a13=(a13+a24);
+  a13=(a13-a12);
+  a13=(-a13);
+  a16=(a16-a18);
+  a13=casadi_fmin(a13,a16);
+  a16=(-a13);
+  a19=casadi_fmin(a19,a16);
+  if (res[0]!=0) res[0][4]=a19;
+  if (res[0]!=0) res[0][5]=a13;
+  a22=casadi_fmin(a22,a00);
+  a22=(-a22);
+  a16=casadi_fmin(a16,a22);
+  if (res[0]!=0) res[0][6]=a16;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f37(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_stance_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_stance_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_stance_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_stance_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "enabled";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s11;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_collapse_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2415,7 +8480,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_alloc_mem(void) {
@@ -2480,7 +8545,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -2501,8 +8566,242 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_jac_work_bytes(casadi_int *
   return 0;
 }
 
-/* parkourbot_e_guard_fall_back_jac:(x[4],p[12])->(dg_dx[1x4]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_guard_collapse_stance_slip_neg_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=arg[0][0];
+  a1=arg[0][4];
+  a0=(a0-a1);
+  a1=casadi_sq(a0);
+  a2=arg[0][1];
+  a3=arg[0][5];
+  a2=(a2-a3);
+  a3=casadi_sq(a2);
+  a1=(a1+a3);
+  a1=CLIMB_F(sqrt)(a1);
+  a0=(a0/a1);
+  a3=(-a0);
+  if (res[0]!=0) res[0][0]=a3;
+  a2=(a2/a1);
+  a1=(-a2);
+  if (res[0]!=0) res[0][1]=a1;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f39(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_collapse_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_collapse_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_collapse_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_collapse_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_collapse_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_collapse_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_collapse_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_collapse_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_collapse_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_collapse_stance_slip_pos_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=arg[0][0];
+  a1=arg[0][4];
+  a0=(a0-a1);
+  a1=casadi_sq(a0);
+  a2=arg[0][1];
+  a3=arg[0][5];
+  a2=(a2-a3);
+  a3=casadi_sq(a2);
+  a1=(a1+a3);
+  a1=CLIMB_F(sqrt)(a1);
+  a0=(a0/a1);
+  a3=(-a0);
+  if (res[0]!=0) res[0][0]=a3;
+  a2=(a2/a1);
+  a1=(-a2);
+  if (res[0]!=0) res[0][1]=a1;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f40(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_collapse_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_collapse_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_collapse_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_collapse_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_collapse_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_collapse_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_collapse_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_collapse_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_collapse_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_collapse_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_collapse_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_fall_back_jac:(x[4],p[13])->(dg_dx[1x4]) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2518,7 +8817,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f41(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_alloc_mem(void) {
@@ -2583,7 +8882,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -2604,8 +8903,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_fall_back_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_guard_liftoff_jac:(x[6],p[12])->(dg_dx[1x6]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_guard_liftoff_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2623,7 +8922,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f42(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_alloc_mem(void) {
@@ -2688,7 +8987,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -2709,8 +9008,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff:(x[6],p[12])->(x_plus[4]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_liftoff:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2742,7 +9041,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f43(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_alloc_mem(void) {
@@ -2828,8 +9127,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff_jac:(x[6],p[12])->(dR_dx[4x6]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_liftoff_jac:(x[6],p[13])->(dR_dx[4x6]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2887,7 +9186,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f44(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_alloc_mem(void) {
@@ -2952,7 +9251,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -2973,8 +9272,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_e_guard_liftoff_leg_unloaded_jac:(x[6],p[12])->(dg_dx[1x6]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_guard_liftoff_leg_unloaded_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2992,7 +9291,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f45(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac_alloc_mem(void) {
@@ -3057,7 +9356,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_j
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -3078,8 +9377,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_jac_work_bytes(
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff_leg_unloaded:(x[6],p[12])->(x_plus[4]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_liftoff_leg_unloaded:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3111,7 +9410,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f46(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_alloc_mem(void) {
@@ -3197,8 +9496,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_work_bytes(casa
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff_leg_unloaded_jac:(x[6],p[12])->(dR_dx[4x6]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_liftoff_leg_unloaded_jac:(x[6],p[13])->(dR_dx[4x6]) */
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3256,7 +9555,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f47(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac_alloc_mem(void) {
@@ -3321,7 +9620,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_j
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -3342,8 +9641,1838 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_jac_work_bytes(
   return 0;
 }
 
-/* parkourbot_e_guard_liftoff_unloaded_jac:(x[6],p[12])->(dg_dx[1x6]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=arg[1][5];
+  a01=arg[0][1];
+  a02=arg[0][5];
+  a01=(a01-a02);
+  a02=arg[1][3];
+  a03=arg[0][0];
+  a04=arg[0][4];
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=(a02*a01);
+  a06=arg[1][9];
+  a07=(a06*a03);
+  a08=arg[0][3];
+  a09=(a08*a03);
+  a10=casadi_sq(a03);
+  a11=casadi_sq(a01);
+  a12=(a10+a11);
+  a09=(a09/a12);
+  a13=arg[0][2];
+  a14=(a13*a01);
+  a14=(a14/a12);
+  a15=(a09-a14);
+  a16=(a07*a15);
+  a05=(a05+a16);
+  a16=arg[1][6];
+  a17=(a16*a03);
+  a18=(a17*a15);
+  a18=(a18/a12);
+  a05=(a05+a18);
+  a19=(a00*a01);
+  a20=(a13*a03);
+  a21=CLIMB_F(sqrt)(a12);
+  a20=(a20/a21);
+  a22=(a08*a01);
+  a22=(a22/a21);
+  a23=(a20+a22);
+  a24=(a19*a23);
+  a24=(a24/a21);
+  a05=(a05+a24);
+  a25=arg[1][1];
+  a25=(a02*a25);
+  a26=(a25*a01);
+  a26=(a26/a21);
+  a05=(a05-a26);
+  a27=arg[1][11];
+  a05=(a05/a27);
+  a04=(a04-a05);
+  a05=(a06*a01);
+  a28=(a05*a15);
+  a04=(a04-a28);
+  a28=(a16*a01);
+  a29=(a28*a15);
+  a29=(a29/a12);
+  a04=(a04-a29);
+  a30=(a00*a03);
+  a31=(a30*a23);
+  a31=(a31/a21);
+  a04=(a04+a31);
+  a32=(a25*a03);
+  a32=(a32/a21);
+  a04=(a04-a32);
+  a33=(a30*a01);
+  a33=(a33/a12);
+  a34=(a16*a10);
+  a35=casadi_sq(a12);
+  a34=(a34/a35);
+  a10=(a06*a10);
+  a10=(a10/a12);
+  a36=(a34+a10);
+  a11=(a00*a11);
+  a11=(a11/a12);
+  a36=(a36+a11);
+  a36=(a36/a27);
+  a37=(a17*a01);
+  a37=(a37/a35);
+  a36=(a36+a37);
+  a38=(a07*a01);
+  a38=(a38/a12);
+  a36=(a36+a38);
+  a36=(a33-a36);
+  a04=(a04/a36);
+  a39=(a04/a36);
+  a40=(a00/a21);
+  a41=(a01*a40);
+  a39=(a39*a41);
+  a42=(a39/a12);
+  a43=(a01*a42);
+  a44=(a00*a43);
+  a43=(a06*a43);
+  a45=(a39/a35);
+  a46=(a01*a45);
+  a46=(a16*a46);
+  a43=(a43+a46);
+  a44=(a44-a43);
+  a36=(a41/a36);
+  a43=(a36/a21);
+  a46=(a25*a43);
+  a44=(a44+a46);
+  a46=(a23*a43);
+  a46=(a00*a46);
+  a44=(a44-a46);
+  a46=(a36/a27);
+  a47=(a46/a12);
+  a48=(a15*a47);
+  a48=(a16*a48);
+  a44=(a44+a48);
+  a48=(a36/a12);
+  a28=(a28*a48);
+  a05=(a05*a36);
+  a28=(a28+a05);
+  a47=(a17*a47);
+  a28=(a28+a47);
+  a47=(a07*a46);
+  a28=(a28+a47);
+  a47=(a28/a12);
+  a05=(a08*a47);
+  a44=(a44+a05);
+  a05=(a15*a46);
+  a05=(a06*a05);
+  a44=(a44+a05);
+  a05=(a02*a36);
+  a44=(a44-a05);
+  a05=(a03+a03);
+  a49=(a21+a21);
+  a50=(a02/a49);
+  a38=(a38/a12);
+  a38=(a38*a39);
+  a50=(a50+a38);
+  a11=(a11/a12);
+  a27=(a39/a27);
+  a11=(a11*a27);
+  a50=(a50+a11);
+  a10=(a10/a12);
+  a10=(a10*a27);
+  a50=(a50+a10);
+  a10=(a12+a12);
+  a37=(a37/a35);
+  a37=(a37*a39);
+  a34=(a34/a35);
+  a34=(a34*a27);
+  a37=(a37+a34);
+  a10=(a10*a37);
+  a50=(a50+a10);
+  a33=(a33/a12);
+  a33=(a33*a39);
+  a50=(a50-a33);
+  a29=(a29/a12);
+  a29=(a29*a36);
+  a50=(a50-a29);
+  a18=(a18/a12);
+  a18=(a18*a46);
+  a50=(a50-a18);
+  a14=(a14/a12);
+  a14=(a14*a28);
+  a50=(a50+a14);
+  a09=(a09/a12);
+  a09=(a09*a28);
+  a50=(a50-a09);
+  a31=(a31/a21);
+  a31=(a31*a36);
+  a04=(a08-a04);
+  a09=(a01*a04);
+  a09=(a09/a21);
+  a09=(a09/a21);
+  a09=(a09*a00);
+  a32=(a32/a21);
+  a32=(a32*a36);
+  a09=(a09+a32);
+  a31=(a31-a09);
+  a26=(a26/a21);
+  a26=(a26*a46);
+  a31=(a31+a26);
+  a24=(a24/a21);
+  a24=(a24*a46);
+  a31=(a31-a24);
+  a22=(a22/a21);
+  a24=(a46/a21);
+  a19=(a19*a24);
+  a43=(a30*a43);
+  a19=(a19-a43);
+  a22=(a22*a19);
+  a31=(a31-a22);
+  a20=(a20/a21);
+  a22=(a00+a19);
+  a20=(a20*a22);
+  a31=(a31-a20);
+  a31=(a31/a49);
+  a50=(a50+a31);
+  a12=(a27/a12);
+  a31=(a06*a12);
+  a27=(a27/a35);
+  a27=(a16*a27);
+  a31=(a31+a27);
+  a31=(a50-a31);
+  a05=(a05*a31);
+  a44=(a44+a05);
+  a22=(a22/a21);
+  a05=(a13*a22);
+  a44=(a44+a05);
+  if (res[0]!=0) res[0][0]=a44;
+  a04=(a04*a40);
+  a07=(a07*a42);
+  a04=(a04-a07);
+  a17=(a17*a45);
+  a04=(a04-a17);
+  a30=(a30*a42);
+  a04=(a04+a30);
+  a48=(a15*a48);
+  a16=(a16*a48);
+  a04=(a04+a16);
+  a15=(a15*a36);
+  a06=(a06*a15);
+  a04=(a04+a06);
+  a25=(a25*a24);
+  a04=(a04-a25);
+  a19=(a19/a21);
+  a08=(a08*a19);
+  a04=(a04+a08);
+  a23=(a23*a24);
+  a23=(a00*a23);
+  a04=(a04+a23);
+  a13=(a13*a47);
+  a04=(a04-a13);
+  a02=(a02*a46);
+  a04=(a04+a02);
+  a02=(a01+a01);
+  a00=(a00*a12);
+  a50=(a50-a00);
+  a02=(a02*a50);
+  a04=(a04+a02);
+  if (res[0]!=0) res[0][1]=a04;
+  a22=(a03*a22);
+  a02=(a01*a47);
+  a22=(a22-a02);
+  if (res[0]!=0) res[0][2]=a22;
+  a01=(a01*a19);
+  a41=(a41+a01);
+  a03=(a03*a47);
+  a41=(a41+a03);
+  if (res[0]!=0) res[0][3]=a41;
+  a44=(-a44);
+  if (res[0]!=0) res[0][4]=a44;
+  a04=(-a04);
+  if (res[0]!=0) res[0][5]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f48(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f49(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac:(x[6],p[13])->(dR_dx[4x6]) */
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a0;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a0;
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f50(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=arg[1][9];
+  a01=arg[0][1];
+  a02=arg[0][5];
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[0][3];
+  a04=arg[0][0];
+  a05=arg[0][4];
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=casadi_sq(a04);
+  a07=casadi_sq(a01);
+  a08=(a06+a07);
+  a05=(a05/a08);
+  a09=arg[0][2];
+  a10=(a09*a01);
+  a10=(a10/a08);
+  a11=(a05-a10);
+  a12=(a02*a11);
+  a13=arg[1][3];
+  a14=(a13*a04);
+  a15=(a13*a01);
+  a16=(a00*a04);
+  a17=(a16*a11);
+  a15=(a15+a17);
+  a17=arg[1][6];
+  a18=(a17*a04);
+  a19=(a18*a11);
+  a19=(a19/a08);
+  a15=(a15+a19);
+  a20=arg[1][5];
+  a21=(a20*a01);
+  a22=(a09*a04);
+  a23=CLIMB_F(sqrt)(a08);
+  a22=(a22/a23);
+  a24=(a03*a01);
+  a24=(a24/a23);
+  a25=(a22+a24);
+  a26=(a21*a25);
+  a26=(a26/a23);
+  a15=(a15+a26);
+  a27=arg[1][1];
+  a27=(a13*a27);
+  a28=(a27*a01);
+  a28=(a28/a23);
+  a15=(a15-a28);
+  a29=arg[1][11];
+  a15=(a15/a29);
+  a14=(a14+a15);
+  a12=(a12-a14);
+  a14=(a17*a01);
+  a15=(a14*a11);
+  a15=(a15/a08);
+  a12=(a12+a15);
+  a30=(a20*a04);
+  a31=(a30*a25);
+  a31=(a31/a23);
+  a12=(a12-a31);
+  a32=(a27*a04);
+  a32=(a32/a23);
+  a12=(a12+a32);
+  a33=(a18*a01);
+  a34=casadi_sq(a08);
+  a33=(a33/a34);
+  a35=(a17*a06);
+  a35=(a35/a34);
+  a06=(a00*a06);
+  a06=(a06/a08);
+  a36=(a35+a06);
+  a07=(a20*a07);
+  a07=(a07/a08);
+  a36=(a36+a07);
+  a36=(a36/a29);
+  a36=(a33-a36);
+  a37=(a16*a01);
+  a37=(a37/a08);
+  a36=(a36+a37);
+  a38=(a30*a01);
+  a38=(a38/a08);
+  a36=(a36-a38);
+  a12=(a12/a36);
+  a39=(a12/a36);
+  a40=(a20/a23);
+  a41=(a01*a40);
+  a39=(a39*a41);
+  a42=(a39/a08);
+  a43=(a01*a42);
+  a44=(a00*a43);
+  a43=(a20*a43);
+  a44=(a44-a43);
+  a43=(a39/a34);
+  a45=(a01*a43);
+  a45=(a17*a45);
+  a44=(a44+a45);
+  a36=(a41/a36);
+  a45=(a36/a23);
+  a46=(a27*a45);
+  a44=(a44-a46);
+  a46=(a25*a45);
+  a46=(a20*a46);
+  a44=(a44+a46);
+  a46=(a36/a29);
+  a47=(a46/a08);
+  a48=(a11*a47);
+  a48=(a17*a48);
+  a44=(a44+a48);
+  a48=(a11*a46);
+  a48=(a00*a48);
+  a44=(a44+a48);
+  a48=(a13*a36);
+  a44=(a44+a48);
+  a47=(a18*a47);
+  a48=(a36/a08);
+  a14=(a14*a48);
+  a47=(a47-a14);
+  a14=(a16*a46);
+  a47=(a47+a14);
+  a02=(a02*a36);
+  a47=(a47-a02);
+  a02=(a47/a08);
+  a14=(a03*a02);
+  a44=(a44+a14);
+  a14=(a04+a04);
+  a49=(a23+a23);
+  a50=(a13/a49);
+  a38=(a38/a08);
+  a38=(a38*a39);
+  a50=(a50+a38);
+  a37=(a37/a08);
+  a37=(a37*a39);
+  a50=(a50-a37);
+  a07=(a07/a08);
+  a29=(a39/a29);
+  a07=(a07*a29);
+  a50=(a50+a07);
+  a06=(a06/a08);
+  a06=(a06*a29);
+  a50=(a50+a06);
+  a06=(a08+a08);
+  a35=(a35/a34);
+  a35=(a35*a29);
+  a33=(a33/a34);
+  a33=(a33*a39);
+  a35=(a35-a33);
+  a06=(a06*a35);
+  a50=(a50+a06);
+  a15=(a15/a08);
+  a15=(a15*a36);
+  a50=(a50+a15);
+  a19=(a19/a08);
+  a19=(a19*a46);
+  a50=(a50-a19);
+  a10=(a10/a08);
+  a10=(a10*a47);
+  a50=(a50+a10);
+  a05=(a05/a08);
+  a05=(a05*a47);
+  a50=(a50-a05);
+  a32=(a32/a23);
+  a32=(a32*a36);
+  a12=(a03-a12);
+  a05=(a01*a12);
+  a05=(a05/a23);
+  a05=(a05/a23);
+  a05=(a05*a20);
+  a32=(a32-a05);
+  a31=(a31/a23);
+  a31=(a31*a36);
+  a32=(a32-a31);
+  a28=(a28/a23);
+  a28=(a28*a46);
+  a32=(a32+a28);
+  a26=(a26/a23);
+  a26=(a26*a46);
+  a32=(a32-a26);
+  a24=(a24/a23);
+  a45=(a30*a45);
+  a26=(a46/a23);
+  a21=(a21*a26);
+  a45=(a45+a21);
+  a24=(a24*a45);
+  a32=(a32-a24);
+  a22=(a22/a23);
+  a24=(a20+a45);
+  a22=(a22*a24);
+  a32=(a32-a22);
+  a32=(a32/a49);
+  a50=(a50+a32);
+  a08=(a29/a08);
+  a32=(a00*a08);
+  a29=(a29/a34);
+  a29=(a17*a29);
+  a32=(a32+a29);
+  a32=(a50-a32);
+  a14=(a14*a32);
+  a44=(a44+a14);
+  a24=(a24/a23);
+  a14=(a09*a24);
+  a44=(a44+a14);
+  if (res[0]!=0) res[0][0]=a44;
+  a12=(a12*a40);
+  a30=(a30*a42);
+  a12=(a12-a30);
+  a16=(a16*a42);
+  a12=(a12+a16);
+  a18=(a18*a43);
+  a12=(a12+a18);
+  a48=(a11*a48);
+  a17=(a17*a48);
+  a12=(a12-a17);
+  a27=(a27*a26);
+  a12=(a12-a27);
+  a45=(a45/a23);
+  a03=(a03*a45);
+  a12=(a12+a03);
+  a25=(a25*a26);
+  a25=(a20*a25);
+  a12=(a12+a25);
+  a13=(a13*a46);
+  a12=(a12+a13);
+  a09=(a09*a02);
+  a12=(a12-a09);
+  a11=(a11*a36);
+  a00=(a00*a11);
+  a12=(a12-a00);
+  a00=(a01+a01);
+  a20=(a20*a08);
+  a50=(a50-a20);
+  a00=(a00*a50);
+  a12=(a12+a00);
+  if (res[0]!=0) res[0][1]=a12;
+  a24=(a04*a24);
+  a00=(a01*a02);
+  a24=(a24-a00);
+  if (res[0]!=0) res[0][2]=a24;
+  a01=(a01*a45);
+  a41=(a41+a01);
+  a04=(a04*a02);
+  a41=(a41+a04);
+  if (res[0]!=0) res[0][3]=a41;
+  a44=(-a44);
+  if (res[0]!=0) res[0][4]=a44;
+  a12=(-a12);
+  if (res[0]!=0) res[0][5]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f51(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f52(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac:(x[6],p[13])->(dR_dx[4x6]) */
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a0;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a0;
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f53(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_liftoff_stance_slip_neg_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=arg[0][0];
+  a1=arg[0][4];
+  a0=(a0-a1);
+  a1=casadi_sq(a0);
+  a2=arg[0][1];
+  a3=arg[0][5];
+  a2=(a2-a3);
+  a3=casadi_sq(a2);
+  a1=(a1+a3);
+  a1=CLIMB_F(sqrt)(a1);
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a2=(a2/a1);
+  if (res[0]!=0) res[0][1]=a2;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  a0=(-a0);
+  if (res[0]!=0) res[0][4]=a0;
+  a2=(-a2);
+  if (res[0]!=0) res[0][5]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f54(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_liftoff_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_stance_slip_neg:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f55(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_stance_slip_neg_jac:(x[6],p[13])->(dR_dx[4x6]) */
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a0;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a0;
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f56(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_liftoff_stance_slip_pos_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=arg[0][0];
+  a1=arg[0][4];
+  a0=(a0-a1);
+  a1=casadi_sq(a0);
+  a2=arg[0][1];
+  a3=arg[0][5];
+  a2=(a2-a3);
+  a3=casadi_sq(a2);
+  a1=(a1+a3);
+  a1=CLIMB_F(sqrt)(a1);
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a2=(a2/a1);
+  if (res[0]!=0) res[0][1]=a2;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  a0=(-a0);
+  if (res[0]!=0) res[0][4]=a0;
+  a2=(-a2);
+  if (res[0]!=0) res[0][5]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f57(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_liftoff_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_stance_slip_pos:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f58(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_stance_slip_pos_jac:(x[6],p[13])->(dR_dx[4x6]) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a0;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a0;
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f59(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_liftoff_unloaded_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3397,7 +11526,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f60(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_alloc_mem(void) {
@@ -3462,7 +11591,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_unloaded_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
@@ -3483,8 +11612,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_jac_work_bytes(casa
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff_unloaded:(x[6],p[12])->(x_plus[4]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_liftoff_unloaded:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3516,7 +11645,7 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f61(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_alloc_mem(void) {
@@ -3602,8 +11731,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_work_bytes(casadi_i
   return 0;
 }
 
-/* parkourbot_e_reset_liftoff_unloaded_jac:(x[6],p[12])->(dR_dx[4x6]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_liftoff_unloaded_jac:(x[6],p[13])->(dR_dx[4x6]) */
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3661,7 +11790,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f62(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_alloc_mem(void) {
@@ -3726,7 +11855,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_jac_s
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -3747,8 +11876,5805 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_jac_work_bytes(casa
   return 0;
 }
 
-/* parkourbot_e_guard_touchdown_jac:(x[4],p[12])->(dg_dx[1x4]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58;
+  a00=arg[1][5];
+  a01=arg[0][2];
+  a02=arg[0][0];
+  a03=arg[0][4];
+  a02=(a02-a03);
+  a03=(a01*a02);
+  a04=casadi_sq(a02);
+  a05=arg[0][1];
+  a06=arg[0][5];
+  a05=(a05-a06);
+  a06=casadi_sq(a05);
+  a07=(a04+a06);
+  a08=CLIMB_F(sqrt)(a07);
+  a03=(a03/a08);
+  a09=arg[0][3];
+  a10=arg[1][3];
+  a11=(a10*a02);
+  a12=(a10*a05);
+  a13=arg[1][9];
+  a14=(a13*a02);
+  a15=(a09*a02);
+  a15=(a15/a07);
+  a16=(a01*a05);
+  a16=(a16/a07);
+  a17=(a15-a16);
+  a18=(a14*a17);
+  a12=(a12+a18);
+  a18=arg[1][6];
+  a19=(a18*a02);
+  a20=(a19*a17);
+  a20=(a20/a07);
+  a12=(a12+a20);
+  a21=(a00*a05);
+  a22=(a09*a05);
+  a22=(a22/a08);
+  a23=(a03+a22);
+  a24=(a21*a23);
+  a24=(a24/a08);
+  a12=(a12+a24);
+  a25=arg[1][1];
+  a25=(a10*a25);
+  a26=(a25*a05);
+  a26=(a26/a08);
+  a12=(a12-a26);
+  a27=arg[1][11];
+  a12=(a12/a27);
+  a11=(a11-a12);
+  a12=(a13*a05);
+  a28=(a12*a17);
+  a11=(a11-a28);
+  a28=(a18*a05);
+  a29=(a28*a17);
+  a29=(a29/a07);
+  a11=(a11-a29);
+  a30=(a00*a02);
+  a31=(a30*a23);
+  a31=(a31/a08);
+  a11=(a11+a31);
+  a32=(a25*a02);
+  a32=(a32/a08);
+  a11=(a11-a32);
+  a33=(a30*a05);
+  a33=(a33/a07);
+  a34=(a18*a04);
+  a35=casadi_sq(a07);
+  a34=(a34/a35);
+  a04=(a13*a04);
+  a04=(a04/a07);
+  a36=(a34+a04);
+  a06=(a00*a06);
+  a06=(a06/a07);
+  a36=(a36+a06);
+  a36=(a36/a27);
+  a37=(a19*a05);
+  a37=(a37/a35);
+  a36=(a36+a37);
+  a38=(a14*a05);
+  a38=(a38/a07);
+  a36=(a36+a38);
+  a36=(a33-a36);
+  a11=(a11/a36);
+  a39=(a09-a11);
+  a40=(a05*a39);
+  a40=(a40/a08);
+  a41=(a03+a40);
+  a42=(a41/a08);
+  a42=(a00*a42);
+  a43=(a28/a07);
+  a43=(a43+a12);
+  a44=(a43/a07);
+  a45=(a39*a44);
+  a42=(a42-a45);
+  a11=(a11/a36);
+  a45=(a30/a08);
+  a46=(a45/a08);
+  a47=(a05*a46);
+  a44=(a02*a44);
+  a47=(a47-a44);
+  a11=(a11*a47);
+  a44=(a11/a07);
+  a48=(a05*a44);
+  a49=(a13*a48);
+  a42=(a42-a49);
+  a49=(a11/a35);
+  a50=(a05*a49);
+  a50=(a18*a50);
+  a42=(a42-a50);
+  a48=(a00*a48);
+  a42=(a42+a48);
+  a48=-CLIMB_R(1.);
+  a36=(a47/a36);
+  a48=(a48+a36);
+  a50=(a48/a08);
+  a50=(a25*a50);
+  a42=(a42+a50);
+  a50=(a36/a08);
+  a51=(a23*a50);
+  a51=(a00*a51);
+  a42=(a42-a51);
+  a51=(a36/a27);
+  a52=(a51/a08);
+  a21=(a21*a52);
+  a50=(a30*a50);
+  a21=(a21-a50);
+  a50=(a45+a21);
+  a53=(a50/a08);
+  a54=(a01*a53);
+  a42=(a42+a54);
+  a54=(a51/a07);
+  a55=(a17*a54);
+  a55=(a18*a55);
+  a42=(a42+a55);
+  a55=(a02+a02);
+  a56=(a02*a39);
+  a56=(a56/a07);
+  a57=(a56-a16);
+  a58=(a28*a57);
+  a58=(a58/a07);
+  a58=(a58/a07);
+  a56=(a56/a07);
+  a56=(a56*a43);
+  a58=(a58+a56);
+  a38=(a38/a07);
+  a38=(a38*a11);
+  a58=(a58+a38);
+  a06=(a06/a07);
+  a27=(a11/a27);
+  a06=(a06*a27);
+  a58=(a58+a06);
+  a04=(a04/a07);
+  a04=(a04*a27);
+  a58=(a58+a04);
+  a04=(a07+a07);
+  a37=(a37/a35);
+  a37=(a37*a11);
+  a34=(a34/a35);
+  a34=(a34*a27);
+  a37=(a37+a34);
+  a04=(a04*a37);
+  a58=(a58+a04);
+  a33=(a33/a07);
+  a33=(a33*a11);
+  a58=(a58-a33);
+  a29=(a29/a07);
+  a29=(a29*a36);
+  a58=(a58-a29);
+  a31=(a31/a08);
+  a31=(a31*a36);
+  a41=(a30*a41);
+  a41=(a41/a08);
+  a41=(a41/a08);
+  a40=(a40/a08);
+  a40=(a40*a45);
+  a41=(a41+a40);
+  a32=(a32/a08);
+  a32=(a32*a48);
+  a41=(a41+a32);
+  a31=(a31-a41);
+  a26=(a26/a08);
+  a26=(a26*a51);
+  a31=(a31+a26);
+  a24=(a24/a08);
+  a24=(a24*a51);
+  a31=(a31-a24);
+  a22=(a22/a08);
+  a22=(a22*a21);
+  a31=(a31-a22);
+  a03=(a03/a08);
+  a03=(a03*a50);
+  a31=(a31-a03);
+  a03=(a08+a08);
+  a31=(a31/a03);
+  a58=(a58+a31);
+  a20=(a20/a07);
+  a20=(a20*a51);
+  a58=(a58-a20);
+  a16=(a16/a07);
+  a20=(a36/a07);
+  a28=(a28*a20);
+  a12=(a12*a36);
+  a28=(a28+a12);
+  a54=(a19*a54);
+  a28=(a28+a54);
+  a54=(a14*a51);
+  a28=(a28+a54);
+  a43=(a43-a28);
+  a16=(a16*a43);
+  a58=(a58-a16);
+  a15=(a15/a07);
+  a15=(a15*a28);
+  a58=(a58-a15);
+  a15=(a27/a07);
+  a16=(a13*a15);
+  a27=(a27/a35);
+  a27=(a18*a27);
+  a16=(a16+a27);
+  a16=(a58-a16);
+  a55=(a55*a16);
+  a42=(a42+a55);
+  a28=(a28/a07);
+  a55=(a09*a28);
+  a42=(a42+a55);
+  a55=(a17*a51);
+  a55=(a13*a55);
+  a42=(a42+a55);
+  a55=CLIMB_R(1.);
+  a55=(a55-a36);
+  a55=(a10*a55);
+  a42=(a42+a55);
+  if (res[0]!=0) res[0][0]=a42;
+  a39=(a39*a46);
+  a46=(a57/a07);
+  a46=(a18*a46);
+  a39=(a39-a46);
+  a14=(a14*a44);
+  a39=(a39-a14);
+  a19=(a19*a49);
+  a39=(a39-a19);
+  a30=(a30*a44);
+  a39=(a39+a30);
+  a20=(a17*a20);
+  a18=(a18*a20);
+  a39=(a39+a18);
+  a17=(a17*a36);
+  a17=(a13*a17);
+  a39=(a39+a17);
+  a25=(a25*a52);
+  a39=(a39-a25);
+  a21=(a21/a08);
+  a09=(a09*a21);
+  a39=(a39+a09);
+  a23=(a23*a52);
+  a23=(a00*a23);
+  a39=(a39+a23);
+  a43=(a43/a07);
+  a01=(a01*a43);
+  a39=(a39+a01);
+  a01=(a05+a05);
+  a00=(a00*a15);
+  a58=(a58-a00);
+  a01=(a01*a58);
+  a39=(a39+a01);
+  a10=(a10*a51);
+  a39=(a39+a10);
+  a13=(a13*a57);
+  a39=(a39-a13);
+  if (res[0]!=0) res[0][1]=a39;
+  a53=(a02*a53);
+  a43=(a05*a43);
+  a53=(a53+a43);
+  if (res[0]!=0) res[0][2]=a53;
+  a05=(a05*a21);
+  a47=(a47+a05);
+  a02=(a02*a28);
+  a47=(a47+a02);
+  if (res[0]!=0) res[0][3]=a47;
+  a42=(-a42);
+  if (res[0]!=0) res[0][4]=a42;
+  a39=(-a39);
+  if (res[0]!=0) res[0][5]=a39;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f63(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f64(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac:(x[6],p[13])->(dR_dx[4x6]) */
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a0;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a0;
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f65(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57;
+  a00=arg[1][5];
+  a01=arg[0][2];
+  a02=arg[0][0];
+  a03=arg[0][4];
+  a02=(a02-a03);
+  a03=(a01*a02);
+  a04=casadi_sq(a02);
+  a05=arg[0][1];
+  a06=arg[0][5];
+  a05=(a05-a06);
+  a06=casadi_sq(a05);
+  a07=(a04+a06);
+  a08=CLIMB_F(sqrt)(a07);
+  a03=(a03/a08);
+  a09=arg[0][3];
+  a10=arg[1][9];
+  a11=(a10*a05);
+  a12=(a09*a02);
+  a12=(a12/a07);
+  a13=(a01*a05);
+  a13=(a13/a07);
+  a14=(a12-a13);
+  a15=(a11*a14);
+  a16=arg[1][3];
+  a17=(a16*a02);
+  a18=(a16*a05);
+  a19=(a10*a02);
+  a20=(a19*a14);
+  a18=(a18+a20);
+  a20=arg[1][6];
+  a21=(a20*a02);
+  a22=(a21*a14);
+  a22=(a22/a07);
+  a18=(a18+a22);
+  a23=(a00*a05);
+  a24=(a09*a05);
+  a24=(a24/a08);
+  a25=(a03+a24);
+  a26=(a23*a25);
+  a26=(a26/a08);
+  a18=(a18+a26);
+  a27=arg[1][1];
+  a27=(a16*a27);
+  a28=(a27*a05);
+  a28=(a28/a08);
+  a18=(a18-a28);
+  a29=arg[1][11];
+  a18=(a18/a29);
+  a17=(a17+a18);
+  a15=(a15-a17);
+  a17=(a20*a05);
+  a18=(a17*a14);
+  a18=(a18/a07);
+  a15=(a15+a18);
+  a30=(a00*a02);
+  a31=(a30*a25);
+  a31=(a31/a08);
+  a15=(a15-a31);
+  a32=(a27*a02);
+  a32=(a32/a08);
+  a15=(a15+a32);
+  a33=(a21*a05);
+  a34=casadi_sq(a07);
+  a33=(a33/a34);
+  a35=(a20*a04);
+  a35=(a35/a34);
+  a04=(a10*a04);
+  a04=(a04/a07);
+  a36=(a35+a04);
+  a06=(a00*a06);
+  a06=(a06/a07);
+  a36=(a36+a06);
+  a36=(a36/a29);
+  a36=(a33-a36);
+  a37=(a19*a05);
+  a37=(a37/a07);
+  a36=(a36+a37);
+  a38=(a30*a05);
+  a38=(a38/a07);
+  a36=(a36-a38);
+  a15=(a15/a36);
+  a39=(a09-a15);
+  a40=(a05*a39);
+  a40=(a40/a08);
+  a41=(a03+a40);
+  a42=(a41/a08);
+  a42=(a00*a42);
+  a43=(a27/a08);
+  a42=(a42-a43);
+  a43=(a17/a07);
+  a43=(a43+a11);
+  a44=(a43/a07);
+  a45=(a39*a44);
+  a42=(a42-a45);
+  a15=(a15/a36);
+  a45=(a30/a08);
+  a46=(a45/a08);
+  a47=(a05*a46);
+  a44=(a02*a44);
+  a47=(a47-a44);
+  a15=(a15*a47);
+  a44=(a15/a07);
+  a48=(a05*a44);
+  a49=(a00*a48);
+  a42=(a42-a49);
+  a48=(a10*a48);
+  a42=(a42+a48);
+  a48=(a15/a34);
+  a49=(a05*a48);
+  a49=(a20*a49);
+  a42=(a42+a49);
+  a36=(a47/a36);
+  a49=(a36/a08);
+  a50=(a27*a49);
+  a42=(a42-a50);
+  a50=(a25*a49);
+  a50=(a00*a50);
+  a42=(a42+a50);
+  a49=(a30*a49);
+  a50=(a36/a29);
+  a51=(a50/a08);
+  a23=(a23*a51);
+  a49=(a49+a23);
+  a23=(a45+a49);
+  a52=(a23/a08);
+  a53=(a01*a52);
+  a42=(a42+a53);
+  a53=(a50/a07);
+  a54=(a14*a53);
+  a54=(a20*a54);
+  a42=(a42+a54);
+  a54=(a14*a50);
+  a54=(a10*a54);
+  a42=(a42+a54);
+  a54=(a16*a36);
+  a42=(a42+a54);
+  a54=(a02+a02);
+  a55=(a02*a39);
+  a55=(a55/a07);
+  a56=(a55-a13);
+  a57=(a17*a56);
+  a57=(a57/a07);
+  a57=(a57/a07);
+  a55=(a55/a07);
+  a55=(a55*a43);
+  a57=(a57+a55);
+  a38=(a38/a07);
+  a38=(a38*a15);
+  a57=(a57+a38);
+  a37=(a37/a07);
+  a37=(a37*a15);
+  a57=(a57-a37);
+  a06=(a06/a07);
+  a29=(a15/a29);
+  a06=(a06*a29);
+  a57=(a57+a06);
+  a04=(a04/a07);
+  a04=(a04*a29);
+  a57=(a57+a04);
+  a04=(a07+a07);
+  a35=(a35/a34);
+  a35=(a35*a29);
+  a33=(a33/a34);
+  a33=(a33*a15);
+  a35=(a35-a33);
+  a04=(a04*a35);
+  a57=(a57+a04);
+  a18=(a18/a07);
+  a18=(a18*a36);
+  a57=(a57+a18);
+  a32=(a32/a08);
+  a41=(a30*a41);
+  a41=(a41/a08);
+  a41=(a41/a08);
+  a41=(a32-a41);
+  a40=(a40/a08);
+  a40=(a40*a45);
+  a41=(a41-a40);
+  a32=(a32*a36);
+  a41=(a41+a32);
+  a31=(a31/a08);
+  a31=(a31*a36);
+  a41=(a41-a31);
+  a28=(a28/a08);
+  a28=(a28*a50);
+  a41=(a41+a28);
+  a26=(a26/a08);
+  a26=(a26*a50);
+  a41=(a41-a26);
+  a24=(a24/a08);
+  a24=(a24*a49);
+  a41=(a41-a24);
+  a03=(a03/a08);
+  a03=(a03*a23);
+  a41=(a41-a03);
+  a03=(a08+a08);
+  a41=(a41/a03);
+  a57=(a57+a41);
+  a22=(a22/a07);
+  a22=(a22*a50);
+  a57=(a57-a22);
+  a13=(a13/a07);
+  a53=(a21*a53);
+  a22=(a36/a07);
+  a17=(a17*a22);
+  a53=(a53-a17);
+  a17=(a19*a50);
+  a53=(a53+a17);
+  a11=(a11*a36);
+  a53=(a53-a11);
+  a43=(a43-a53);
+  a13=(a13*a43);
+  a57=(a57-a13);
+  a12=(a12/a07);
+  a12=(a12*a53);
+  a57=(a57-a12);
+  a12=(a29/a07);
+  a13=(a10*a12);
+  a29=(a29/a34);
+  a29=(a20*a29);
+  a13=(a13+a29);
+  a13=(a57-a13);
+  a54=(a54*a13);
+  a42=(a42+a54);
+  a53=(a53/a07);
+  a54=(a09*a53);
+  a42=(a42+a54);
+  a42=(a42+a16);
+  if (res[0]!=0) res[0][0]=a42;
+  a39=(a39*a46);
+  a46=(a56/a07);
+  a46=(a20*a46);
+  a39=(a39-a46);
+  a30=(a30*a44);
+  a39=(a39-a30);
+  a19=(a19*a44);
+  a39=(a39+a19);
+  a21=(a21*a48);
+  a39=(a39+a21);
+  a22=(a14*a22);
+  a20=(a20*a22);
+  a39=(a39-a20);
+  a27=(a27*a51);
+  a39=(a39-a27);
+  a49=(a49/a08);
+  a09=(a09*a49);
+  a39=(a39+a09);
+  a25=(a25*a51);
+  a25=(a00*a25);
+  a39=(a39+a25);
+  a16=(a16*a50);
+  a39=(a39+a16);
+  a43=(a43/a07);
+  a01=(a01*a43);
+  a39=(a39+a01);
+  a01=(a05+a05);
+  a00=(a00*a12);
+  a57=(a57-a00);
+  a01=(a01*a57);
+  a39=(a39+a01);
+  a14=(a14*a36);
+  a14=(a10*a14);
+  a39=(a39-a14);
+  a10=(a10*a56);
+  a39=(a39-a10);
+  if (res[0]!=0) res[0][1]=a39;
+  a52=(a02*a52);
+  a43=(a05*a43);
+  a52=(a52+a43);
+  if (res[0]!=0) res[0][2]=a52;
+  a05=(a05*a49);
+  a47=(a47+a05);
+  a02=(a02*a53);
+  a47=(a47+a02);
+  if (res[0]!=0) res[0][3]=a47;
+  a42=(-a42);
+  if (res[0]!=0) res[0][4]=a42;
+  a39=(-a39);
+  if (res[0]!=0) res[0][5]=a39;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f66(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f67(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac:(x[6],p[13])->(dR_dx[4x6]) */
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a0;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a1;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a0;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a0;
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f68(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_stance_slip_neg_begins_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1][6];
+  a01=arg[0][3];
+  a02=(a00*a01);
+  a03=arg[0][0];
+  a02=(a02/a03);
+  a04=(a02/a03);
+  a05=arg[0][1];
+  a06=CLIMB_F(cos)(a05);
+  a07=arg[1][11];
+  a08=(a06/a07);
+  a09=(a04*a08);
+  a10=arg[1][9];
+  a01=(a10*a01);
+  a11=(a01*a08);
+  a09=(a09-a11);
+  a11=arg[1][3];
+  a05=CLIMB_F(sin)(a05);
+  a12=(a05/a07);
+  a13=(a11*a12);
+  a09=(a09-a13);
+  a13=(a01*a05);
+  a09=(a09-a13);
+  a04=(a04*a05);
+  a09=(a09+a04);
+  a04=(a11*a06);
+  a09=(a09+a04);
+  if (res[0]!=0) res[0][0]=a09;
+  a09=arg[1][1];
+  a09=(a11*a09);
+  a04=(a09/a07);
+  a11=(a11*a03);
+  a13=(a11/a07);
+  a04=(a04-a13);
+  a13=arg[1][5];
+  a14=arg[0][2];
+  a14=(a13*a14);
+  a15=(a14/a07);
+  a04=(a04-a15);
+  a01=(a01*a03);
+  a04=(a04-a01);
+  a04=(a04-a02);
+  a04=(a06*a04);
+  a01=(a01/a07);
+  a02=(a02/a07);
+  a01=(a01+a02);
+  a11=(a11-a01);
+  a11=(a11-a09);
+  a11=(a11+a14);
+  a11=(a05*a11);
+  a04=(a04-a11);
+  if (res[0]!=0) res[0][1]=a04;
+  a06=(a13*a06);
+  a13=(a13*a12);
+  a06=(a06-a13);
+  if (res[0]!=0) res[0][2]=a06;
+  a06=(a03*a08);
+  a06=(a10*a06);
+  a08=(a08/a03);
+  a08=(a00*a08);
+  a06=(a06+a08);
+  a08=(a03*a05);
+  a10=(a10*a08);
+  a06=(a06+a10);
+  a05=(a05/a03);
+  a00=(a00*a05);
+  a06=(a06+a00);
+  a06=(-a06);
+  if (res[0]!=0) res[0][3]=a06;
+  a06=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a06;
+  if (res[0]!=0) res[0][5]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f69(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_stance_slip_neg_begins:(x[6],p[13])->(x_plus[6]) */
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0][4];
+  a1=arg[0][0];
+  a2=arg[0][1];
+  a3=CLIMB_F(cos)(a2);
+  a4=(a1*a3);
+  a4=(a0+a4);
+  if (res[0]!=0) res[0][0]=a4;
+  a4=arg[0][5];
+  a2=CLIMB_F(sin)(a2);
+  a5=(a1*a2);
+  a5=(a4+a5);
+  if (res[0]!=0) res[0][1]=a5;
+  a5=arg[0][2];
+  a6=(a5*a3);
+  a7=arg[0][3];
+  a7=(a7*a1);
+  a1=(a7*a2);
+  a6=(a6-a1);
+  if (res[0]!=0) res[0][2]=a6;
+  a5=(a5*a2);
+  a7=(a7*a3);
+  a5=(a5+a7);
+  if (res[0]!=0) res[0][3]=a5;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f70(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_neg_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_neg_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_stance_slip_neg_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_neg_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_neg_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_neg_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_neg_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_stance_slip_neg_begins_jac:(x[6],p[13])->(dR_dx[6x6]) */
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0][1];
+  a1=CLIMB_F(cos)(a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a0=CLIMB_F(sin)(a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=arg[0][3];
+  a3=(a0*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  a3=(a1*a2);
+  if (res[0]!=0) res[0][3]=a3;
+  a3=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a3;
+  if (res[0]!=0) res[0][5]=a3;
+  a4=arg[0][0];
+  a5=(a4*a0);
+  a5=(-a5);
+  if (res[0]!=0) res[0][6]=a5;
+  a5=(a4*a1);
+  if (res[0]!=0) res[0][7]=a5;
+  a5=arg[0][2];
+  a6=(a5*a0);
+  a2=(a2*a4);
+  a7=(a2*a1);
+  a6=(a6+a7);
+  a6=(-a6);
+  if (res[0]!=0) res[0][8]=a6;
+  a5=(a5*a1);
+  a2=(a2*a0);
+  a5=(a5-a2);
+  if (res[0]!=0) res[0][9]=a5;
+  if (res[0]!=0) res[0][10]=a3;
+  if (res[0]!=0) res[0][11]=a3;
+  if (res[0]!=0) res[0][12]=a3;
+  if (res[0]!=0) res[0][13]=a3;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a0;
+  if (res[0]!=0) res[0][16]=a3;
+  if (res[0]!=0) res[0][17]=a3;
+  if (res[0]!=0) res[0][18]=a3;
+  if (res[0]!=0) res[0][19]=a3;
+  a0=(a0*a4);
+  a0=(-a0);
+  if (res[0]!=0) res[0][20]=a0;
+  a1=(a1*a4);
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a3;
+  if (res[0]!=0) res[0][23]=a3;
+  a1=CLIMB_R(1.);
+  if (res[0]!=0) res[0][24]=a1;
+  if (res[0]!=0) res[0][25]=a3;
+  if (res[0]!=0) res[0][26]=a3;
+  if (res[0]!=0) res[0][27]=a3;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a3;
+  if (res[0]!=0) res[0][30]=a3;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a3;
+  if (res[0]!=0) res[0][33]=a3;
+  if (res[0]!=0) res[0][34]=a3;
+  if (res[0]!=0) res[0][35]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f71(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_stance_slip_neg_inconsistent_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1][6];
+  a01=arg[0][3];
+  a02=(a00*a01);
+  a03=arg[0][0];
+  a02=(a02/a03);
+  a04=(a02/a03);
+  a05=arg[0][1];
+  a06=CLIMB_F(cos)(a05);
+  a07=arg[1][11];
+  a08=(a06/a07);
+  a09=(a04*a08);
+  a10=arg[1][9];
+  a01=(a10*a01);
+  a11=(a01*a08);
+  a09=(a09-a11);
+  a11=arg[1][3];
+  a05=CLIMB_F(sin)(a05);
+  a12=(a05/a07);
+  a13=(a11*a12);
+  a09=(a09-a13);
+  a13=(a01*a05);
+  a09=(a09-a13);
+  a04=(a04*a05);
+  a09=(a09+a04);
+  a04=(a11*a06);
+  a09=(a09+a04);
+  if (res[0]!=0) res[0][0]=a09;
+  a09=arg[1][1];
+  a09=(a11*a09);
+  a04=(a09/a07);
+  a11=(a11*a03);
+  a13=(a11/a07);
+  a04=(a04-a13);
+  a13=arg[1][5];
+  a14=arg[0][2];
+  a14=(a13*a14);
+  a15=(a14/a07);
+  a04=(a04-a15);
+  a01=(a01*a03);
+  a04=(a04-a01);
+  a04=(a04-a02);
+  a04=(a06*a04);
+  a01=(a01/a07);
+  a02=(a02/a07);
+  a01=(a01+a02);
+  a11=(a11-a01);
+  a11=(a11-a09);
+  a11=(a11+a14);
+  a11=(a05*a11);
+  a04=(a04-a11);
+  if (res[0]!=0) res[0][1]=a04;
+  a06=(a13*a06);
+  a13=(a13*a12);
+  a06=(a06-a13);
+  if (res[0]!=0) res[0][2]=a06;
+  a06=(a03*a08);
+  a06=(a10*a06);
+  a08=(a08/a03);
+  a08=(a00*a08);
+  a06=(a06+a08);
+  a08=(a03*a05);
+  a10=(a10*a08);
+  a06=(a06+a10);
+  a05=(a05/a03);
+  a00=(a00*a05);
+  a06=(a06+a00);
+  a06=(-a06);
+  if (res[0]!=0) res[0][3]=a06;
+  a06=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a06;
+  if (res[0]!=0) res[0][5]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_inconsistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f72(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_inconsistent_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_inconsistent_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_inconsistent_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_inconsistent_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_stance_slip_neg_inconsistent_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_neg_inconsistent_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_neg_inconsistent_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_neg_inconsistent_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_neg_inconsistent_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_stance_slip_neg_reverses_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=arg[1][9];
+  a01=arg[0][1];
+  a02=arg[0][5];
+  a01=(a01-a02);
+  a02=arg[1][3];
+  a03=arg[0][0];
+  a04=arg[0][4];
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=(a02*a01);
+  a06=(a00*a03);
+  a07=arg[0][3];
+  a08=(a07*a03);
+  a09=casadi_sq(a03);
+  a10=casadi_sq(a01);
+  a11=(a09+a10);
+  a08=(a08/a11);
+  a12=arg[0][2];
+  a13=(a12*a01);
+  a13=(a13/a11);
+  a14=(a08-a13);
+  a15=(a06*a14);
+  a05=(a05+a15);
+  a15=arg[1][6];
+  a16=(a15*a03);
+  a17=(a16*a14);
+  a17=(a17/a11);
+  a05=(a05+a17);
+  a18=arg[1][5];
+  a19=(a18*a01);
+  a20=(a12*a03);
+  a21=CLIMB_F(sqrt)(a11);
+  a20=(a20/a21);
+  a22=(a07*a01);
+  a22=(a22/a21);
+  a23=(a20+a22);
+  a24=(a19*a23);
+  a24=(a24/a21);
+  a05=(a05+a24);
+  a25=arg[1][1];
+  a25=(a02*a25);
+  a26=(a25*a01);
+  a26=(a26/a21);
+  a05=(a05-a26);
+  a27=arg[1][11];
+  a05=(a05/a27);
+  a04=(a04-a05);
+  a05=(a00*a01);
+  a28=(a05*a14);
+  a04=(a04-a28);
+  a28=(a15*a01);
+  a29=(a28*a14);
+  a29=(a29/a11);
+  a04=(a04-a29);
+  a30=(a18*a03);
+  a31=(a30*a23);
+  a31=(a31/a21);
+  a04=(a04+a31);
+  a32=(a25*a03);
+  a32=(a32/a21);
+  a04=(a04-a32);
+  a33=(a30*a01);
+  a33=(a33/a11);
+  a34=(a15*a09);
+  a35=casadi_sq(a11);
+  a34=(a34/a35);
+  a09=(a00*a09);
+  a09=(a09/a11);
+  a36=(a34+a09);
+  a10=(a18*a10);
+  a10=(a10/a11);
+  a36=(a36+a10);
+  a36=(a36/a27);
+  a37=(a16*a01);
+  a37=(a37/a35);
+  a36=(a36+a37);
+  a38=(a06*a01);
+  a38=(a38/a11);
+  a36=(a36+a38);
+  a36=(a33-a36);
+  a04=(a04/a36);
+  a04=(a04/a36);
+  a39=(a04/a11);
+  a40=(a01*a39);
+  a41=(a00*a40);
+  a42=(a04/a35);
+  a43=(a01*a42);
+  a43=(a15*a43);
+  a41=(a41+a43);
+  a40=(a18*a40);
+  a41=(a41-a40);
+  a40=(CLIMB_R(1.)/a36);
+  a43=(a40/a21);
+  a43=(a25*a43);
+  a41=(a41-a43);
+  a43=(CLIMB_R(1.)/a21);
+  a43=(a43/a36);
+  a44=(a23*a43);
+  a44=(a18*a44);
+  a41=(a41+a44);
+  a43=(a30*a43);
+  a44=(a40/a27);
+  a45=(a44/a21);
+  a19=(a19*a45);
+  a43=(a43-a19);
+  a19=(a43/a21);
+  a46=(a12*a19);
+  a41=(a41+a46);
+  a46=(a44/a11);
+  a47=(a14*a46);
+  a47=(a15*a47);
+  a41=(a41-a47);
+  a47=(a03+a03);
+  a27=(a04/a27);
+  a48=(a27/a11);
+  a49=(a00*a48);
+  a50=(a27/a35);
+  a50=(a15*a50);
+  a49=(a49+a50);
+  a33=(a33/a11);
+  a33=(a33*a04);
+  a38=(a38/a11);
+  a38=(a38*a04);
+  a10=(a10/a11);
+  a10=(a10*a27);
+  a38=(a38+a10);
+  a09=(a09/a11);
+  a09=(a09*a27);
+  a38=(a38+a09);
+  a09=(a11+a11);
+  a37=(a37/a35);
+  a37=(a37*a04);
+  a34=(a34/a35);
+  a34=(a34*a27);
+  a37=(a37+a34);
+  a09=(a09*a37);
+  a38=(a38+a09);
+  a33=(a33-a38);
+  a29=(a29/a11);
+  a29=(a29/a36);
+  a33=(a33+a29);
+  a32=(a32/a21);
+  a32=(a32/a36);
+  a31=(a31/a21);
+  a31=(a31/a36);
+  a32=(a32-a31);
+  a26=(a26/a21);
+  a26=(a26*a44);
+  a32=(a32-a26);
+  a24=(a24/a21);
+  a24=(a24*a44);
+  a32=(a32+a24);
+  a22=(a22/a21);
+  a22=(a22*a43);
+  a32=(a32-a22);
+  a20=(a20/a21);
+  a20=(a20*a43);
+  a32=(a32-a20);
+  a21=(a21+a21);
+  a32=(a32/a21);
+  a33=(a33+a32);
+  a17=(a17/a11);
+  a17=(a17*a44);
+  a33=(a33+a17);
+  a13=(a13/a11);
+  a40=(a40/a11);
+  a28=(a28*a40);
+  a05=(a05/a36);
+  a28=(a28+a05);
+  a46=(a16*a46);
+  a28=(a28+a46);
+  a46=(a06*a44);
+  a28=(a28+a46);
+  a13=(a13*a28);
+  a33=(a33-a13);
+  a08=(a08/a11);
+  a08=(a08*a28);
+  a33=(a33+a08);
+  a49=(a49+a33);
+  a47=(a47*a49);
+  a41=(a41+a47);
+  a28=(a28/a11);
+  a11=(a07*a28);
+  a41=(a41-a11);
+  a11=(a14*a44);
+  a11=(a00*a11);
+  a41=(a41-a11);
+  a11=(a02/a36);
+  a41=(a41+a11);
+  if (res[0]!=0) res[0][0]=a41;
+  a06=(a06*a39);
+  a16=(a16*a42);
+  a06=(a06+a16);
+  a30=(a30*a39);
+  a06=(a06-a30);
+  a40=(a14*a40);
+  a15=(a15*a40);
+  a06=(a06-a15);
+  a14=(a14/a36);
+  a00=(a00*a14);
+  a06=(a06-a00);
+  a25=(a25*a45);
+  a06=(a06+a25);
+  a07=(a07*a19);
+  a06=(a06+a07);
+  a23=(a23*a45);
+  a23=(a18*a23);
+  a06=(a06-a23);
+  a12=(a12*a28);
+  a06=(a06+a12);
+  a12=(a01+a01);
+  a18=(a18*a48);
+  a18=(a18+a33);
+  a12=(a12*a18);
+  a06=(a06+a12);
+  a02=(a02*a44);
+  a06=(a06-a02);
+  if (res[0]!=0) res[0][1]=a06;
+  a02=(a03*a19);
+  a44=(a01*a28);
+  a02=(a02+a44);
+  if (res[0]!=0) res[0][2]=a02;
+  a01=(a01*a19);
+  a03=(a03*a28);
+  a01=(a01-a03);
+  if (res[0]!=0) res[0][3]=a01;
+  a41=(-a41);
+  if (res[0]!=0) res[0][4]=a41;
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f73(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_neg_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_neg_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_stance_slip_neg_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_neg_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_neg_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_neg_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_stance_slip_neg_reverses:(x[6],p[13])->(x_plus[6]) */
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f74(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_neg_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_neg_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_stance_slip_neg_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_neg_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_neg_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_neg_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_neg_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_stance_slip_neg_reverses_jac:(x[6],p[13])->(dR_dx[6x6]) */
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a0;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a0;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a0;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a1;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a0;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a1;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f75(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_neg_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_neg_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_stance_slip_neg_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_neg_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_neg_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_neg_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_stance_slip_neg_sticks_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=arg[1][9];
+  a01=arg[0][1];
+  a02=arg[0][5];
+  a01=(a01-a02);
+  a02=arg[1][3];
+  a03=arg[0][0];
+  a04=arg[0][4];
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=(a02*a01);
+  a06=(a00*a03);
+  a07=arg[0][3];
+  a08=(a07*a03);
+  a09=casadi_sq(a03);
+  a10=casadi_sq(a01);
+  a11=(a09+a10);
+  a08=(a08/a11);
+  a12=arg[0][2];
+  a13=(a12*a01);
+  a13=(a13/a11);
+  a14=(a08-a13);
+  a15=(a06*a14);
+  a05=(a05+a15);
+  a15=arg[1][6];
+  a16=(a15*a03);
+  a17=(a16*a14);
+  a17=(a17/a11);
+  a05=(a05+a17);
+  a18=arg[1][5];
+  a19=(a18*a01);
+  a20=(a12*a03);
+  a21=CLIMB_F(sqrt)(a11);
+  a20=(a20/a21);
+  a22=(a07*a01);
+  a22=(a22/a21);
+  a23=(a20+a22);
+  a24=(a19*a23);
+  a24=(a24/a21);
+  a05=(a05+a24);
+  a25=arg[1][1];
+  a25=(a02*a25);
+  a26=(a25*a01);
+  a26=(a26/a21);
+  a05=(a05-a26);
+  a27=arg[1][11];
+  a05=(a05/a27);
+  a04=(a04-a05);
+  a05=(a00*a01);
+  a28=(a05*a14);
+  a04=(a04-a28);
+  a28=(a15*a01);
+  a29=(a28*a14);
+  a29=(a29/a11);
+  a04=(a04-a29);
+  a30=(a18*a03);
+  a31=(a30*a23);
+  a31=(a31/a21);
+  a04=(a04+a31);
+  a32=(a25*a03);
+  a32=(a32/a21);
+  a04=(a04-a32);
+  a33=(a30*a01);
+  a33=(a33/a11);
+  a34=(a15*a09);
+  a35=casadi_sq(a11);
+  a34=(a34/a35);
+  a09=(a00*a09);
+  a09=(a09/a11);
+  a36=(a34+a09);
+  a10=(a18*a10);
+  a10=(a10/a11);
+  a36=(a36+a10);
+  a36=(a36/a27);
+  a37=(a16*a01);
+  a37=(a37/a35);
+  a36=(a36+a37);
+  a38=(a06*a01);
+  a38=(a38/a11);
+  a36=(a36+a38);
+  a36=(a33-a36);
+  a04=(a04/a36);
+  a04=(a04/a36);
+  a39=(a04/a11);
+  a40=(a01*a39);
+  a41=(a00*a40);
+  a42=(a04/a35);
+  a43=(a01*a42);
+  a43=(a15*a43);
+  a41=(a41+a43);
+  a40=(a18*a40);
+  a41=(a41-a40);
+  a40=(CLIMB_R(1.)/a36);
+  a43=(a40/a21);
+  a43=(a25*a43);
+  a41=(a41-a43);
+  a43=(CLIMB_R(1.)/a21);
+  a43=(a43/a36);
+  a44=(a23*a43);
+  a44=(a18*a44);
+  a41=(a41+a44);
+  a43=(a30*a43);
+  a44=(a40/a27);
+  a45=(a44/a21);
+  a19=(a19*a45);
+  a43=(a43-a19);
+  a19=(a43/a21);
+  a46=(a12*a19);
+  a41=(a41+a46);
+  a46=(a44/a11);
+  a47=(a14*a46);
+  a47=(a15*a47);
+  a41=(a41-a47);
+  a47=(a03+a03);
+  a27=(a04/a27);
+  a48=(a27/a11);
+  a49=(a00*a48);
+  a50=(a27/a35);
+  a50=(a15*a50);
+  a49=(a49+a50);
+  a33=(a33/a11);
+  a33=(a33*a04);
+  a38=(a38/a11);
+  a38=(a38*a04);
+  a10=(a10/a11);
+  a10=(a10*a27);
+  a38=(a38+a10);
+  a09=(a09/a11);
+  a09=(a09*a27);
+  a38=(a38+a09);
+  a09=(a11+a11);
+  a37=(a37/a35);
+  a37=(a37*a04);
+  a34=(a34/a35);
+  a34=(a34*a27);
+  a37=(a37+a34);
+  a09=(a09*a37);
+  a38=(a38+a09);
+  a33=(a33-a38);
+  a29=(a29/a11);
+  a29=(a29/a36);
+  a33=(a33+a29);
+  a32=(a32/a21);
+  a32=(a32/a36);
+  a31=(a31/a21);
+  a31=(a31/a36);
+  a32=(a32-a31);
+  a26=(a26/a21);
+  a26=(a26*a44);
+  a32=(a32-a26);
+  a24=(a24/a21);
+  a24=(a24*a44);
+  a32=(a32+a24);
+  a22=(a22/a21);
+  a22=(a22*a43);
+  a32=(a32-a22);
+  a20=(a20/a21);
+  a20=(a20*a43);
+  a32=(a32-a20);
+  a21=(a21+a21);
+  a32=(a32/a21);
+  a33=(a33+a32);
+  a17=(a17/a11);
+  a17=(a17*a44);
+  a33=(a33+a17);
+  a13=(a13/a11);
+  a40=(a40/a11);
+  a28=(a28*a40);
+  a05=(a05/a36);
+  a28=(a28+a05);
+  a46=(a16*a46);
+  a28=(a28+a46);
+  a46=(a06*a44);
+  a28=(a28+a46);
+  a13=(a13*a28);
+  a33=(a33-a13);
+  a08=(a08/a11);
+  a08=(a08*a28);
+  a33=(a33+a08);
+  a49=(a49+a33);
+  a47=(a47*a49);
+  a41=(a41+a47);
+  a28=(a28/a11);
+  a11=(a07*a28);
+  a41=(a41-a11);
+  a11=(a14*a44);
+  a11=(a00*a11);
+  a41=(a41-a11);
+  a11=(a02/a36);
+  a41=(a41+a11);
+  if (res[0]!=0) res[0][0]=a41;
+  a06=(a06*a39);
+  a16=(a16*a42);
+  a06=(a06+a16);
+  a30=(a30*a39);
+  a06=(a06-a30);
+  a40=(a14*a40);
+  a15=(a15*a40);
+  a06=(a06-a15);
+  a14=(a14/a36);
+  a00=(a00*a14);
+  a06=(a06-a00);
+  a25=(a25*a45);
+  a06=(a06+a25);
+  a07=(a07*a19);
+  a06=(a06+a07);
+  a23=(a23*a45);
+  a23=(a18*a23);
+  a06=(a06-a23);
+  a12=(a12*a28);
+  a06=(a06+a12);
+  a12=(a01+a01);
+  a18=(a18*a48);
+  a18=(a18+a33);
+  a12=(a12*a18);
+  a06=(a06+a12);
+  a02=(a02*a44);
+  a06=(a06-a02);
+  if (res[0]!=0) res[0][1]=a06;
+  a02=(a03*a19);
+  a44=(a01*a28);
+  a02=(a02+a44);
+  if (res[0]!=0) res[0][2]=a02;
+  a01=(a01*a19);
+  a03=(a03*a28);
+  a01=(a01-a03);
+  if (res[0]!=0) res[0][3]=a01;
+  a41=(-a41);
+  if (res[0]!=0) res[0][4]=a41;
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f76(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_neg_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_neg_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_stance_slip_neg_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_neg_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_neg_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_neg_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_stance_slip_neg_sticks:(x[6],p[13])->(x_plus[6]) */
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[0][0];
+  a1=arg[0][4];
+  a2=(a0-a1);
+  a3=casadi_sq(a2);
+  a4=arg[0][1];
+  a5=arg[0][5];
+  a6=(a4-a5);
+  a7=casadi_sq(a6);
+  a3=(a3+a7);
+  a3=CLIMB_F(sqrt)(a3);
+  if (res[0]!=0) res[0][0]=a3;
+  a6=CLIMB_F(atan2)(a6,a2);
+  if (res[0]!=0) res[0][1]=a6;
+  a6=arg[0][2];
+  a2=(a0*a6);
+  a3=casadi_sq(a0);
+  a7=casadi_sq(a1);
+  a3=(a3+a7);
+  a7=casadi_sq(a4);
+  a3=(a3+a7);
+  a7=casadi_sq(a5);
+  a3=(a3+a7);
+  a7=-CLIMB_R(2.);
+  a8=(a7*a0);
+  a8=(a8*a1);
+  a3=(a3+a8);
+  a7=(a7*a4);
+  a7=(a7*a5);
+  a3=(a3+a7);
+  a7=CLIMB_F(sqrt)(a3);
+  a2=(a2/a7);
+  a8=(a6*a1);
+  a8=(a8/a7);
+  a2=(a2-a8);
+  a8=arg[0][3];
+  a9=(a4*a8);
+  a9=(a9/a7);
+  a2=(a2+a9);
+  a9=(a8*a5);
+  a9=(a9/a7);
+  a2=(a2-a9);
+  if (res[0]!=0) res[0][2]=a2;
+  a0=(a0*a8);
+  a0=(a0/a3);
+  a4=(a6*a4);
+  a4=(a4/a3);
+  a0=(a0-a4);
+  a6=(a6*a5);
+  a6=(a6/a3);
+  a0=(a0+a6);
+  a8=(a1*a8);
+  a8=(a8/a3);
+  a0=(a0-a8);
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a5;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f77(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_sticks_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_sticks_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_sticks_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_sticks_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_sticks_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_sticks_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_sticks_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_neg_sticks_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_neg_sticks_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_stance_slip_neg_sticks_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_neg_sticks_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_neg_sticks_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_neg_sticks_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_neg_sticks_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_stance_slip_neg_sticks_jac:(x[6],p[13])->(dR_dx[6x6]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[0][0];
+  a01=arg[0][4];
+  a02=(a00-a01);
+  a03=casadi_sq(a02);
+  a04=arg[0][1];
+  a05=arg[0][5];
+  a06=(a04-a05);
+  a07=casadi_sq(a06);
+  a08=(a03+a07);
+  a08=CLIMB_F(sqrt)(a08);
+  a09=(a02/a08);
+  if (res[0]!=0) res[0][0]=a09;
+  a07=(a07+a03);
+  a03=(a06/a07);
+  a10=(-a03);
+  if (res[0]!=0) res[0][1]=a10;
+  a10=arg[0][2];
+  a11=casadi_sq(a00);
+  a12=casadi_sq(a01);
+  a11=(a11+a12);
+  a12=casadi_sq(a04);
+  a11=(a11+a12);
+  a12=casadi_sq(a05);
+  a11=(a11+a12);
+  a12=-CLIMB_R(2.);
+  a13=(a12*a00);
+  a14=(a13*a01);
+  a11=(a11+a14);
+  a14=(a12*a04);
+  a15=(a14*a05);
+  a11=(a11+a15);
+  a15=CLIMB_F(sqrt)(a11);
+  a16=(a10/a15);
+  a17=(a00*a10);
+  a17=(a17/a15);
+  a17=(a17/a15);
+  a18=(a00+a00);
+  a19=(a12*a01);
+  a18=(a18+a19);
+  a19=(a15+a15);
+  a20=(a18/a19);
+  a21=(a17*a20);
+  a21=(a16-a21);
+  a22=(a10*a01);
+  a22=(a22/a15);
+  a22=(a22/a15);
+  a23=(a22*a20);
+  a21=(a21+a23);
+  a23=arg[0][3];
+  a24=(a04*a23);
+  a24=(a24/a15);
+  a24=(a24/a15);
+  a25=(a24*a20);
+  a21=(a21-a25);
+  a25=(a23*a05);
+  a25=(a25/a15);
+  a25=(a25/a15);
+  a20=(a25*a20);
+  a21=(a21+a20);
+  if (res[0]!=0) res[0][2]=a21;
+  a21=(a23/a11);
+  a20=(a00*a23);
+  a20=(a20/a11);
+  a20=(a20/a11);
+  a26=(a20*a18);
+  a26=(a21-a26);
+  a27=(a10*a04);
+  a27=(a27/a11);
+  a27=(a27/a11);
+  a28=(a27*a18);
+  a26=(a26+a28);
+  a28=(a10*a05);
+  a28=(a28/a11);
+  a28=(a28/a11);
+  a29=(a28*a18);
+  a26=(a26-a29);
+  a29=(a01*a23);
+  a29=(a29/a11);
+  a29=(a29/a11);
+  a18=(a29*a18);
+  a26=(a26+a18);
+  if (res[0]!=0) res[0][3]=a26;
+  a26=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a26;
+  if (res[0]!=0) res[0][5]=a26;
+  a06=(a06/a08);
+  if (res[0]!=0) res[0][6]=a06;
+  a02=(a02/a07);
+  if (res[0]!=0) res[0][7]=a02;
+  a07=(a04+a04);
+  a12=(a12*a05);
+  a07=(a07+a12);
+  a12=(a07/a19);
+  a08=(a22*a12);
+  a18=(a17*a12);
+  a08=(a08-a18);
+  a23=(a23/a15);
+  a18=(a24*a12);
+  a18=(a23-a18);
+  a08=(a08+a18);
+  a12=(a25*a12);
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][8]=a08;
+  a08=(a29*a07);
+  a12=(a20*a07);
+  a10=(a10/a11);
+  a18=(a27*a07);
+  a18=(a10-a18);
+  a12=(a12+a18);
+  a07=(a28*a07);
+  a12=(a12+a07);
+  a08=(a08-a12);
+  if (res[0]!=0) res[0][9]=a08;
+  if (res[0]!=0) res[0][10]=a26;
+  if (res[0]!=0) res[0][11]=a26;
+  if (res[0]!=0) res[0][12]=a26;
+  if (res[0]!=0) res[0][13]=a26;
+  a08=(a00/a15);
+  a12=(a01/a15);
+  a08=(a08-a12);
+  if (res[0]!=0) res[0][14]=a08;
+  a08=(a05/a11);
+  a12=(a04/a11);
+  a08=(a08-a12);
+  if (res[0]!=0) res[0][15]=a08;
+  if (res[0]!=0) res[0][16]=a26;
+  if (res[0]!=0) res[0][17]=a26;
+  if (res[0]!=0) res[0][18]=a26;
+  if (res[0]!=0) res[0][19]=a26;
+  a04=(a04/a15);
+  a15=(a05/a15);
+  a04=(a04-a15);
+  if (res[0]!=0) res[0][20]=a04;
+  a00=(a00/a11);
+  a11=(a01/a11);
+  a00=(a00-a11);
+  if (res[0]!=0) res[0][21]=a00;
+  if (res[0]!=0) res[0][22]=a26;
+  if (res[0]!=0) res[0][23]=a26;
+  a09=(-a09);
+  if (res[0]!=0) res[0][24]=a09;
+  if (res[0]!=0) res[0][25]=a03;
+  a01=(a01+a01);
+  a01=(a01+a13);
+  a13=(a01/a19);
+  a03=(a25*a13);
+  a09=(a17*a13);
+  a00=(a22*a13);
+  a16=(a16-a00);
+  a09=(a09+a16);
+  a13=(a24*a13);
+  a09=(a09+a13);
+  a03=(a03-a09);
+  if (res[0]!=0) res[0][26]=a03;
+  a03=(a27*a01);
+  a09=(a20*a01);
+  a03=(a03-a09);
+  a09=(a28*a01);
+  a03=(a03-a09);
+  a01=(a29*a01);
+  a21=(a21-a01);
+  a03=(a03-a21);
+  if (res[0]!=0) res[0][27]=a03;
+  a03=CLIMB_R(1.);
+  if (res[0]!=0) res[0][28]=a03;
+  if (res[0]!=0) res[0][29]=a26;
+  a06=(-a06);
+  if (res[0]!=0) res[0][30]=a06;
+  a02=(-a02);
+  if (res[0]!=0) res[0][31]=a02;
+  a05=(a05+a05);
+  a05=(a05+a14);
+  a19=(a05/a19);
+  a22=(a22*a19);
+  a17=(a17*a19);
+  a22=(a22-a17);
+  a24=(a24*a19);
+  a22=(a22-a24);
+  a25=(a25*a19);
+  a23=(a23-a25);
+  a22=(a22-a23);
+  if (res[0]!=0) res[0][32]=a22;
+  a27=(a27*a05);
+  a20=(a20*a05);
+  a27=(a27-a20);
+  a28=(a28*a05);
+  a10=(a10-a28);
+  a27=(a27+a10);
+  a29=(a29*a05);
+  a27=(a27+a29);
+  if (res[0]!=0) res[0][33]=a27;
+  if (res[0]!=0) res[0][34]=a26;
+  if (res[0]!=0) res[0][35]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f78(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_neg_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_neg_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_neg_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_stance_slip_neg_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_neg_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_neg_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_neg_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_neg_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=arg[1][9];
+  a01=arg[0][1];
+  a02=arg[0][5];
+  a01=(a01-a02);
+  a02=arg[1][3];
+  a03=arg[0][0];
+  a04=arg[0][4];
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=(a02*a01);
+  a06=(a00*a03);
+  a07=arg[0][3];
+  a08=(a07*a03);
+  a09=casadi_sq(a03);
+  a10=casadi_sq(a01);
+  a11=(a09+a10);
+  a08=(a08/a11);
+  a12=arg[0][2];
+  a13=(a12*a01);
+  a13=(a13/a11);
+  a14=(a08-a13);
+  a15=(a06*a14);
+  a05=(a05+a15);
+  a15=arg[1][6];
+  a16=(a15*a03);
+  a17=(a16*a14);
+  a17=(a17/a11);
+  a05=(a05+a17);
+  a18=arg[1][5];
+  a19=(a18*a01);
+  a20=(a12*a03);
+  a21=CLIMB_F(sqrt)(a11);
+  a20=(a20/a21);
+  a22=(a07*a01);
+  a22=(a22/a21);
+  a23=(a20+a22);
+  a24=(a19*a23);
+  a24=(a24/a21);
+  a05=(a05+a24);
+  a25=arg[1][1];
+  a25=(a02*a25);
+  a26=(a25*a01);
+  a26=(a26/a21);
+  a05=(a05-a26);
+  a27=arg[1][11];
+  a05=(a05/a27);
+  a04=(a04-a05);
+  a05=(a00*a01);
+  a28=(a05*a14);
+  a04=(a04-a28);
+  a28=(a15*a01);
+  a29=(a28*a14);
+  a29=(a29/a11);
+  a04=(a04-a29);
+  a30=(a18*a03);
+  a31=(a30*a23);
+  a31=(a31/a21);
+  a04=(a04+a31);
+  a32=(a25*a03);
+  a32=(a32/a21);
+  a04=(a04-a32);
+  a33=(a30*a01);
+  a33=(a33/a11);
+  a34=(a15*a09);
+  a35=casadi_sq(a11);
+  a34=(a34/a35);
+  a09=(a00*a09);
+  a09=(a09/a11);
+  a36=(a34+a09);
+  a10=(a18*a10);
+  a10=(a10/a11);
+  a36=(a36+a10);
+  a36=(a36/a27);
+  a37=(a16*a01);
+  a37=(a37/a35);
+  a36=(a36+a37);
+  a38=(a06*a01);
+  a38=(a38/a11);
+  a36=(a36+a38);
+  a36=(a33-a36);
+  a04=(a04/a36);
+  a04=(a04/a36);
+  a39=(a04/a11);
+  a40=(a01*a39);
+  a41=(a00*a40);
+  a42=(a04/a35);
+  a43=(a01*a42);
+  a43=(a15*a43);
+  a41=(a41+a43);
+  a40=(a18*a40);
+  a41=(a41-a40);
+  a40=(CLIMB_R(1.)/a36);
+  a43=(a40/a21);
+  a43=(a25*a43);
+  a41=(a41-a43);
+  a43=(CLIMB_R(1.)/a21);
+  a43=(a43/a36);
+  a44=(a23*a43);
+  a44=(a18*a44);
+  a41=(a41+a44);
+  a43=(a30*a43);
+  a44=(a40/a27);
+  a45=(a44/a21);
+  a19=(a19*a45);
+  a43=(a43-a19);
+  a19=(a43/a21);
+  a46=(a12*a19);
+  a41=(a41+a46);
+  a46=(a44/a11);
+  a47=(a14*a46);
+  a47=(a15*a47);
+  a41=(a41-a47);
+  a47=(a03+a03);
+  a27=(a04/a27);
+  a48=(a27/a11);
+  a49=(a00*a48);
+  a50=(a27/a35);
+  a50=(a15*a50);
+  a49=(a49+a50);
+  a33=(a33/a11);
+  a33=(a33*a04);
+  a38=(a38/a11);
+  a38=(a38*a04);
+  a10=(a10/a11);
+  a10=(a10*a27);
+  a38=(a38+a10);
+  a09=(a09/a11);
+  a09=(a09*a27);
+  a38=(a38+a09);
+  a09=(a11+a11);
+  a37=(a37/a35);
+  a37=(a37*a04);
+  a34=(a34/a35);
+  a34=(a34*a27);
+  a37=(a37+a34);
+  a09=(a09*a37);
+  a38=(a38+a09);
+  a33=(a33-a38);
+  a29=(a29/a11);
+  a29=(a29/a36);
+  a33=(a33+a29);
+  a32=(a32/a21);
+  a32=(a32/a36);
+  a31=(a31/a21);
+  a31=(a31/a36);
+  a32=(a32-a31);
+  a26=(a26/a21);
+  a26=(a26*a44);
+  a32=(a32-a26);
+  a24=(a24/a21);
+  a24=(a24*a44);
+  a32=(a32+a24);
+  a22=(a22/a21);
+  a22=(a22*a43);
+  a32=(a32-a22);
+  a20=(a20/a21);
+  a20=(a20*a43);
+  a32=(a32-a20);
+  a21=(a21+a21);
+  a32=(a32/a21);
+  a33=(a33+a32);
+  a17=(a17/a11);
+  a17=(a17*a44);
+  a33=(a33+a17);
+  a13=(a13/a11);
+  a40=(a40/a11);
+  a28=(a28*a40);
+  a05=(a05/a36);
+  a28=(a28+a05);
+  a46=(a16*a46);
+  a28=(a28+a46);
+  a46=(a06*a44);
+  a28=(a28+a46);
+  a13=(a13*a28);
+  a33=(a33-a13);
+  a08=(a08/a11);
+  a08=(a08*a28);
+  a33=(a33+a08);
+  a49=(a49+a33);
+  a47=(a47*a49);
+  a41=(a41+a47);
+  a28=(a28/a11);
+  a11=(a07*a28);
+  a41=(a41-a11);
+  a11=(a14*a44);
+  a11=(a00*a11);
+  a41=(a41-a11);
+  a11=(a02/a36);
+  a41=(a41+a11);
+  if (res[0]!=0) res[0][0]=a41;
+  a06=(a06*a39);
+  a16=(a16*a42);
+  a06=(a06+a16);
+  a30=(a30*a39);
+  a06=(a06-a30);
+  a40=(a14*a40);
+  a15=(a15*a40);
+  a06=(a06-a15);
+  a14=(a14/a36);
+  a00=(a00*a14);
+  a06=(a06-a00);
+  a25=(a25*a45);
+  a06=(a06+a25);
+  a07=(a07*a19);
+  a06=(a06+a07);
+  a23=(a23*a45);
+  a23=(a18*a23);
+  a06=(a06-a23);
+  a12=(a12*a28);
+  a06=(a06+a12);
+  a12=(a01+a01);
+  a18=(a18*a48);
+  a18=(a18+a33);
+  a12=(a12*a18);
+  a06=(a06+a12);
+  a02=(a02*a44);
+  a06=(a06-a02);
+  if (res[0]!=0) res[0][1]=a06;
+  a02=(a03*a19);
+  a44=(a01*a28);
+  a02=(a02+a44);
+  if (res[0]!=0) res[0][2]=a02;
+  a01=(a01*a19);
+  a03=(a03*a28);
+  a01=(a01-a03);
+  if (res[0]!=0) res[0][3]=a01;
+  a41=(-a41);
+  if (res[0]!=0) res[0][4]=a41;
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f79(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_stance_slip_pos_begins_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1][9];
+  a01=arg[0][3];
+  a02=(a00*a01);
+  a03=arg[0][1];
+  a04=CLIMB_F(cos)(a03);
+  a05=arg[1][11];
+  a06=(a04/a05);
+  a07=(a02*a06);
+  a08=arg[1][6];
+  a01=(a08*a01);
+  a09=arg[0][0];
+  a01=(a01/a09);
+  a10=(a01/a09);
+  a11=(a10*a06);
+  a07=(a07-a11);
+  a11=arg[1][3];
+  a03=CLIMB_F(sin)(a03);
+  a12=(a03/a05);
+  a13=(a11*a12);
+  a07=(a07+a13);
+  a13=(a02*a03);
+  a07=(a07-a13);
+  a10=(a10*a03);
+  a07=(a07+a10);
+  a10=(a11*a04);
+  a07=(a07+a10);
+  if (res[0]!=0) res[0][0]=a07;
+  a07=(a11*a09);
+  a10=(a07/a05);
+  a13=arg[1][1];
+  a11=(a11*a13);
+  a13=(a11/a05);
+  a10=(a10-a13);
+  a13=arg[1][5];
+  a14=arg[0][2];
+  a14=(a13*a14);
+  a15=(a14/a05);
+  a10=(a10+a15);
+  a02=(a02*a09);
+  a10=(a10-a02);
+  a10=(a10-a01);
+  a10=(a04*a10);
+  a02=(a02/a05);
+  a01=(a01/a05);
+  a02=(a02+a01);
+  a02=(a02+a07);
+  a02=(a02-a11);
+  a02=(a02+a14);
+  a02=(a03*a02);
+  a10=(a10-a02);
+  if (res[0]!=0) res[0][1]=a10;
+  a12=(a13*a12);
+  a13=(a13*a04);
+  a12=(a12+a13);
+  if (res[0]!=0) res[0][2]=a12;
+  a12=(a09*a06);
+  a12=(a00*a12);
+  a06=(a06/a09);
+  a06=(a08*a06);
+  a12=(a12+a06);
+  a06=(a09*a03);
+  a00=(a00*a06);
+  a12=(a12-a00);
+  a03=(a03/a09);
+  a08=(a08*a03);
+  a12=(a12-a08);
+  if (res[0]!=0) res[0][3]=a12;
+  a12=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a12;
+  if (res[0]!=0) res[0][5]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f80(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_pos_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_pos_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_stance_slip_pos_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_pos_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_pos_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_pos_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_stance_slip_pos_begins:(x[6],p[13])->(x_plus[6]) */
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0][4];
+  a1=arg[0][0];
+  a2=arg[0][1];
+  a3=CLIMB_F(cos)(a2);
+  a4=(a1*a3);
+  a4=(a0+a4);
+  if (res[0]!=0) res[0][0]=a4;
+  a4=arg[0][5];
+  a2=CLIMB_F(sin)(a2);
+  a5=(a1*a2);
+  a5=(a4+a5);
+  if (res[0]!=0) res[0][1]=a5;
+  a5=arg[0][2];
+  a6=(a5*a3);
+  a7=arg[0][3];
+  a7=(a7*a1);
+  a1=(a7*a2);
+  a6=(a6-a1);
+  if (res[0]!=0) res[0][2]=a6;
+  a5=(a5*a2);
+  a7=(a7*a3);
+  a5=(a5+a7);
+  if (res[0]!=0) res[0][3]=a5;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f81(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_pos_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_pos_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_stance_slip_pos_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_pos_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_pos_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_pos_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_pos_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_stance_slip_pos_begins_jac:(x[6],p[13])->(dR_dx[6x6]) */
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0][1];
+  a1=CLIMB_F(cos)(a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a0=CLIMB_F(sin)(a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=arg[0][3];
+  a3=(a0*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  a3=(a1*a2);
+  if (res[0]!=0) res[0][3]=a3;
+  a3=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a3;
+  if (res[0]!=0) res[0][5]=a3;
+  a4=arg[0][0];
+  a5=(a4*a0);
+  a5=(-a5);
+  if (res[0]!=0) res[0][6]=a5;
+  a5=(a4*a1);
+  if (res[0]!=0) res[0][7]=a5;
+  a5=arg[0][2];
+  a6=(a5*a0);
+  a2=(a2*a4);
+  a7=(a2*a1);
+  a6=(a6+a7);
+  a6=(-a6);
+  if (res[0]!=0) res[0][8]=a6;
+  a5=(a5*a1);
+  a2=(a2*a0);
+  a5=(a5-a2);
+  if (res[0]!=0) res[0][9]=a5;
+  if (res[0]!=0) res[0][10]=a3;
+  if (res[0]!=0) res[0][11]=a3;
+  if (res[0]!=0) res[0][12]=a3;
+  if (res[0]!=0) res[0][13]=a3;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a0;
+  if (res[0]!=0) res[0][16]=a3;
+  if (res[0]!=0) res[0][17]=a3;
+  if (res[0]!=0) res[0][18]=a3;
+  if (res[0]!=0) res[0][19]=a3;
+  a0=(a0*a4);
+  a0=(-a0);
+  if (res[0]!=0) res[0][20]=a0;
+  a1=(a1*a4);
+  if (res[0]!=0) res[0][21]=a1;
+  if (res[0]!=0) res[0][22]=a3;
+  if (res[0]!=0) res[0][23]=a3;
+  a1=CLIMB_R(1.);
+  if (res[0]!=0) res[0][24]=a1;
+  if (res[0]!=0) res[0][25]=a3;
+  if (res[0]!=0) res[0][26]=a3;
+  if (res[0]!=0) res[0][27]=a3;
+  if (res[0]!=0) res[0][28]=a1;
+  if (res[0]!=0) res[0][29]=a3;
+  if (res[0]!=0) res[0][30]=a3;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a3;
+  if (res[0]!=0) res[0][33]=a3;
+  if (res[0]!=0) res[0][34]=a3;
+  if (res[0]!=0) res[0][35]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f82(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_pos_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_pos_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_stance_slip_pos_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_pos_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_pos_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_pos_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_stance_slip_pos_inconsistent_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1][9];
+  a01=arg[0][3];
+  a02=(a00*a01);
+  a03=arg[0][1];
+  a04=CLIMB_F(cos)(a03);
+  a05=arg[1][11];
+  a06=(a04/a05);
+  a07=(a02*a06);
+  a08=arg[1][6];
+  a01=(a08*a01);
+  a09=arg[0][0];
+  a01=(a01/a09);
+  a10=(a01/a09);
+  a11=(a10*a06);
+  a07=(a07-a11);
+  a11=arg[1][3];
+  a03=CLIMB_F(sin)(a03);
+  a12=(a03/a05);
+  a13=(a11*a12);
+  a07=(a07+a13);
+  a13=(a02*a03);
+  a07=(a07-a13);
+  a10=(a10*a03);
+  a07=(a07+a10);
+  a10=(a11*a04);
+  a07=(a07+a10);
+  if (res[0]!=0) res[0][0]=a07;
+  a07=(a11*a09);
+  a10=(a07/a05);
+  a13=arg[1][1];
+  a11=(a11*a13);
+  a13=(a11/a05);
+  a10=(a10-a13);
+  a13=arg[1][5];
+  a14=arg[0][2];
+  a14=(a13*a14);
+  a15=(a14/a05);
+  a10=(a10+a15);
+  a02=(a02*a09);
+  a10=(a10-a02);
+  a10=(a10-a01);
+  a10=(a04*a10);
+  a02=(a02/a05);
+  a01=(a01/a05);
+  a02=(a02+a01);
+  a02=(a02+a07);
+  a02=(a02-a11);
+  a02=(a02+a14);
+  a02=(a03*a02);
+  a10=(a10-a02);
+  if (res[0]!=0) res[0][1]=a10;
+  a12=(a13*a12);
+  a13=(a13*a04);
+  a12=(a12+a13);
+  if (res[0]!=0) res[0][2]=a12;
+  a12=(a09*a06);
+  a12=(a00*a12);
+  a06=(a06/a09);
+  a06=(a08*a06);
+  a12=(a12+a06);
+  a06=(a09*a03);
+  a00=(a00*a06);
+  a12=(a12-a00);
+  a03=(a03/a09);
+  a08=(a08*a03);
+  a12=(a12-a08);
+  if (res[0]!=0) res[0][3]=a12;
+  a12=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a12;
+  if (res[0]!=0) res[0][5]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_inconsistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f83(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_inconsistent_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_inconsistent_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_inconsistent_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_inconsistent_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_stance_slip_pos_inconsistent_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_pos_inconsistent_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_pos_inconsistent_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_pos_inconsistent_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_pos_inconsistent_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_stance_slip_pos_reverses_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=arg[1][5];
+  a01=arg[0][1];
+  a02=arg[0][5];
+  a01=(a01-a02);
+  a02=arg[1][9];
+  a03=(a02*a01);
+  a04=arg[0][3];
+  a05=arg[0][0];
+  a06=arg[0][4];
+  a05=(a05-a06);
+  a06=(a04*a05);
+  a07=casadi_sq(a05);
+  a08=casadi_sq(a01);
+  a09=(a07+a08);
+  a06=(a06/a09);
+  a10=arg[0][2];
+  a11=(a10*a01);
+  a11=(a11/a09);
+  a12=(a06-a11);
+  a13=(a03*a12);
+  a14=arg[1][3];
+  a15=(a14*a05);
+  a16=(a14*a01);
+  a17=(a02*a05);
+  a18=(a17*a12);
+  a16=(a16+a18);
+  a18=arg[1][6];
+  a19=(a18*a05);
+  a20=(a19*a12);
+  a20=(a20/a09);
+  a16=(a16+a20);
+  a21=(a00*a01);
+  a22=(a10*a05);
+  a23=CLIMB_F(sqrt)(a09);
+  a22=(a22/a23);
+  a24=(a04*a01);
+  a24=(a24/a23);
+  a25=(a22+a24);
+  a26=(a21*a25);
+  a26=(a26/a23);
+  a16=(a16+a26);
+  a27=arg[1][1];
+  a27=(a14*a27);
+  a28=(a27*a01);
+  a28=(a28/a23);
+  a16=(a16-a28);
+  a29=arg[1][11];
+  a16=(a16/a29);
+  a15=(a15+a16);
+  a13=(a13-a15);
+  a15=(a18*a01);
+  a16=(a15*a12);
+  a16=(a16/a09);
+  a13=(a13+a16);
+  a30=(a00*a05);
+  a31=(a30*a25);
+  a31=(a31/a23);
+  a13=(a13-a31);
+  a32=(a27*a05);
+  a32=(a32/a23);
+  a13=(a13+a32);
+  a33=(a19*a01);
+  a34=casadi_sq(a09);
+  a33=(a33/a34);
+  a35=(a18*a07);
+  a35=(a35/a34);
+  a07=(a02*a07);
+  a07=(a07/a09);
+  a36=(a35+a07);
+  a08=(a00*a08);
+  a08=(a08/a09);
+  a36=(a36+a08);
+  a36=(a36/a29);
+  a36=(a33-a36);
+  a37=(a17*a01);
+  a37=(a37/a09);
+  a36=(a36+a37);
+  a38=(a30*a01);
+  a38=(a38/a09);
+  a36=(a36-a38);
+  a13=(a13/a36);
+  a13=(a13/a36);
+  a39=(a13/a09);
+  a40=(a01*a39);
+  a41=(a00*a40);
+  a40=(a02*a40);
+  a41=(a41-a40);
+  a40=(a13/a34);
+  a42=(a01*a40);
+  a42=(a18*a42);
+  a41=(a41-a42);
+  a42=(CLIMB_R(1.)/a23);
+  a42=(a42/a36);
+  a42=(a27*a42);
+  a41=(a41+a42);
+  a42=(CLIMB_R(1.)/a36);
+  a43=(a42/a23);
+  a44=(a25*a43);
+  a44=(a00*a44);
+  a41=(a41-a44);
+  a43=(a30*a43);
+  a42=(a42/a29);
+  a44=(a42/a23);
+  a21=(a21*a44);
+  a43=(a43+a21);
+  a21=(a43/a23);
+  a45=(a10*a21);
+  a41=(a41-a45);
+  a45=(a42/a09);
+  a46=(a12*a45);
+  a46=(a18*a46);
+  a41=(a41-a46);
+  a46=(a12*a42);
+  a46=(a02*a46);
+  a41=(a41-a46);
+  a46=(a14/a36);
+  a41=(a41-a46);
+  a46=(a05+a05);
+  a29=(a13/a29);
+  a47=(a29/a09);
+  a48=(a02*a47);
+  a49=(a29/a34);
+  a49=(a18*a49);
+  a48=(a48+a49);
+  a37=(a37/a09);
+  a37=(a37*a13);
+  a38=(a38/a09);
+  a38=(a38*a13);
+  a37=(a37-a38);
+  a08=(a08/a09);
+  a08=(a08*a29);
+  a37=(a37-a08);
+  a07=(a07/a09);
+  a07=(a07*a29);
+  a37=(a37-a07);
+  a07=(a09+a09);
+  a33=(a33/a34);
+  a33=(a33*a13);
+  a35=(a35/a34);
+  a35=(a35*a29);
+  a33=(a33-a35);
+  a07=(a07*a33);
+  a37=(a37+a07);
+  a16=(a16/a09);
+  a16=(a16/a36);
+  a37=(a37-a16);
+  a31=(a31/a23);
+  a31=(a31/a36);
+  a32=(a32/a23);
+  a32=(a32/a36);
+  a31=(a31-a32);
+  a28=(a28/a23);
+  a28=(a28*a42);
+  a31=(a31-a28);
+  a26=(a26/a23);
+  a26=(a26*a42);
+  a31=(a31+a26);
+  a24=(a24/a23);
+  a24=(a24*a43);
+  a31=(a31+a24);
+  a22=(a22/a23);
+  a22=(a22*a43);
+  a31=(a31+a22);
+  a23=(a23+a23);
+  a31=(a31/a23);
+  a37=(a37+a31);
+  a20=(a20/a09);
+  a20=(a20*a42);
+  a37=(a37+a20);
+  a11=(a11/a09);
+  a20=(CLIMB_R(1.)/a09);
+  a20=(a20/a36);
+  a15=(a15*a20);
+  a45=(a19*a45);
+  a15=(a15-a45);
+  a45=(a17*a42);
+  a15=(a15-a45);
+  a03=(a03/a36);
+  a15=(a15+a03);
+  a11=(a11*a15);
+  a37=(a37+a11);
+  a06=(a06/a09);
+  a06=(a06*a15);
+  a37=(a37-a06);
+  a48=(a48+a37);
+  a46=(a46*a48);
+  a41=(a41+a46);
+  a15=(a15/a09);
+  a09=(a04*a15);
+  a41=(a41+a09);
+  if (res[0]!=0) res[0][0]=a41;
+  a30=(a30*a39);
+  a17=(a17*a39);
+  a30=(a30-a17);
+  a19=(a19*a40);
+  a30=(a30-a19);
+  a20=(a12*a20);
+  a18=(a18*a20);
+  a30=(a30+a18);
+  a27=(a27*a44);
+  a30=(a30+a27);
+  a04=(a04*a21);
+  a30=(a30-a04);
+  a25=(a25*a44);
+  a25=(a00*a25);
+  a30=(a30-a25);
+  a14=(a14*a42);
+  a30=(a30-a14);
+  a10=(a10*a15);
+  a30=(a30-a10);
+  a10=(a01+a01);
+  a00=(a00*a47);
+  a00=(a00+a37);
+  a10=(a10*a00);
+  a30=(a30+a10);
+  a12=(a12/a36);
+  a02=(a02*a12);
+  a30=(a30+a02);
+  if (res[0]!=0) res[0][1]=a30;
+  a02=(a05*a21);
+  a12=(a01*a15);
+  a02=(a02+a12);
+  a02=(-a02);
+  if (res[0]!=0) res[0][2]=a02;
+  a05=(a05*a15);
+  a01=(a01*a21);
+  a05=(a05-a01);
+  if (res[0]!=0) res[0][3]=a05;
+  a41=(-a41);
+  if (res[0]!=0) res[0][4]=a41;
+  a30=(-a30);
+  if (res[0]!=0) res[0][5]=a30;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f84(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_pos_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_pos_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_stance_slip_pos_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_pos_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_pos_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_pos_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_stance_slip_pos_reverses:(x[6],p[13])->(x_plus[6]) */
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0][0];
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0][1];
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0][2];
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0][3];
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0][4];
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0][5];
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f85(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_pos_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_pos_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_stance_slip_pos_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_pos_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_pos_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_pos_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_pos_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_stance_slip_pos_reverses_jac:(x[6],p[13])->(dR_dx[6x6]) */
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=CLIMB_R(1.);
+  if (res[0]!=0) res[0][0]=a0;
+  a1=CLIMB_R(0.);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a1;
+  if (res[0]!=0) res[0][7]=a0;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a1;
+  if (res[0]!=0) res[0][10]=a1;
+  if (res[0]!=0) res[0][11]=a1;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a0;
+  if (res[0]!=0) res[0][15]=a1;
+  if (res[0]!=0) res[0][16]=a1;
+  if (res[0]!=0) res[0][17]=a1;
+  if (res[0]!=0) res[0][18]=a1;
+  if (res[0]!=0) res[0][19]=a1;
+  if (res[0]!=0) res[0][20]=a1;
+  if (res[0]!=0) res[0][21]=a0;
+  if (res[0]!=0) res[0][22]=a1;
+  if (res[0]!=0) res[0][23]=a1;
+  if (res[0]!=0) res[0][24]=a1;
+  if (res[0]!=0) res[0][25]=a1;
+  if (res[0]!=0) res[0][26]=a1;
+  if (res[0]!=0) res[0][27]=a1;
+  if (res[0]!=0) res[0][28]=a0;
+  if (res[0]!=0) res[0][29]=a1;
+  if (res[0]!=0) res[0][30]=a1;
+  if (res[0]!=0) res[0][31]=a1;
+  if (res[0]!=0) res[0][32]=a1;
+  if (res[0]!=0) res[0][33]=a1;
+  if (res[0]!=0) res[0][34]=a1;
+  if (res[0]!=0) res[0][35]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f86(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_pos_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_pos_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_stance_slip_pos_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_pos_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_pos_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_pos_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_stance_slip_pos_sticks_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=arg[1][5];
+  a01=arg[0][1];
+  a02=arg[0][5];
+  a01=(a01-a02);
+  a02=arg[1][9];
+  a03=(a02*a01);
+  a04=arg[0][3];
+  a05=arg[0][0];
+  a06=arg[0][4];
+  a05=(a05-a06);
+  a06=(a04*a05);
+  a07=casadi_sq(a05);
+  a08=casadi_sq(a01);
+  a09=(a07+a08);
+  a06=(a06/a09);
+  a10=arg[0][2];
+  a11=(a10*a01);
+  a11=(a11/a09);
+  a12=(a06-a11);
+  a13=(a03*a12);
+  a14=arg[1][3];
+  a15=(a14*a05);
+  a16=(a14*a01);
+  a17=(a02*a05);
+  a18=(a17*a12);
+  a16=(a16+a18);
+  a18=arg[1][6];
+  a19=(a18*a05);
+  a20=(a19*a12);
+  a20=(a20/a09);
+  a16=(a16+a20);
+  a21=(a00*a01);
+  a22=(a10*a05);
+  a23=CLIMB_F(sqrt)(a09);
+  a22=(a22/a23);
+  a24=(a04*a01);
+  a24=(a24/a23);
+  a25=(a22+a24);
+  a26=(a21*a25);
+  a26=(a26/a23);
+  a16=(a16+a26);
+  a27=arg[1][1];
+  a27=(a14*a27);
+  a28=(a27*a01);
+  a28=(a28/a23);
+  a16=(a16-a28);
+  a29=arg[1][11];
+  a16=(a16/a29);
+  a15=(a15+a16);
+  a13=(a13-a15);
+  a15=(a18*a01);
+  a16=(a15*a12);
+  a16=(a16/a09);
+  a13=(a13+a16);
+  a30=(a00*a05);
+  a31=(a30*a25);
+  a31=(a31/a23);
+  a13=(a13-a31);
+  a32=(a27*a05);
+  a32=(a32/a23);
+  a13=(a13+a32);
+  a33=(a19*a01);
+  a34=casadi_sq(a09);
+  a33=(a33/a34);
+  a35=(a18*a07);
+  a35=(a35/a34);
+  a07=(a02*a07);
+  a07=(a07/a09);
+  a36=(a35+a07);
+  a08=(a00*a08);
+  a08=(a08/a09);
+  a36=(a36+a08);
+  a36=(a36/a29);
+  a36=(a33-a36);
+  a37=(a17*a01);
+  a37=(a37/a09);
+  a36=(a36+a37);
+  a38=(a30*a01);
+  a38=(a38/a09);
+  a36=(a36-a38);
+  a13=(a13/a36);
+  a13=(a13/a36);
+  a39=(a13/a09);
+  a40=(a01*a39);
+  a41=(a00*a40);
+  a40=(a02*a40);
+  a41=(a41-a40);
+  a40=(a13/a34);
+  a42=(a01*a40);
+  a42=(a18*a42);
+  a41=(a41-a42);
+  a42=(CLIMB_R(1.)/a23);
+  a42=(a42/a36);
+  a42=(a27*a42);
+  a41=(a41+a42);
+  a42=(CLIMB_R(1.)/a36);
+  a43=(a42/a23);
+  a44=(a25*a43);
+  a44=(a00*a44);
+  a41=(a41-a44);
+  a43=(a30*a43);
+  a42=(a42/a29);
+  a44=(a42/a23);
+  a21=(a21*a44);
+  a43=(a43+a21);
+  a21=(a43/a23);
+  a45=(a10*a21);
+  a41=(a41-a45);
+  a45=(a42/a09);
+  a46=(a12*a45);
+  a46=(a18*a46);
+  a41=(a41-a46);
+  a46=(a12*a42);
+  a46=(a02*a46);
+  a41=(a41-a46);
+  a46=(a14/a36);
+  a41=(a41-a46);
+  a46=(a05+a05);
+  a29=(a13/a29);
+  a47=(a29/a09);
+  a48=(a02*a47);
+  a49=(a29/a34);
+  a49=(a18*a49);
+  a48=(a48+a49);
+  a37=(a37/a09);
+  a37=(a37*a13);
+  a38=(a38/a09);
+  a38=(a38*a13);
+  a37=(a37-a38);
+  a08=(a08/a09);
+  a08=(a08*a29);
+  a37=(a37-a08);
+  a07=(a07/a09);
+  a07=(a07*a29);
+  a37=(a37-a07);
+  a07=(a09+a09);
+  a33=(a33/a34);
+  a33=(a33*a13);
+  a35=(a35/a34);
+  a35=(a35*a29);
+  a33=(a33-a35);
+  a07=(a07*a33);
+  a37=(a37+a07);
+  a16=(a16/a09);
+  a16=(a16/a36);
+  a37=(a37-a16);
+  a31=(a31/a23);
+  a31=(a31/a36);
+  a32=(a32/a23);
+  a32=(a32/a36);
+  a31=(a31-a32);
+  a28=(a28/a23);
+  a28=(a28*a42);
+  a31=(a31-a28);
+  a26=(a26/a23);
+  a26=(a26*a42);
+  a31=(a31+a26);
+  a24=(a24/a23);
+  a24=(a24*a43);
+  a31=(a31+a24);
+  a22=(a22/a23);
+  a22=(a22*a43);
+  a31=(a31+a22);
+  a23=(a23+a23);
+  a31=(a31/a23);
+  a37=(a37+a31);
+  a20=(a20/a09);
+  a20=(a20*a42);
+  a37=(a37+a20);
+  a11=(a11/a09);
+  a20=(CLIMB_R(1.)/a09);
+  a20=(a20/a36);
+  a15=(a15*a20);
+  a45=(a19*a45);
+  a15=(a15-a45);
+  a45=(a17*a42);
+  a15=(a15-a45);
+  a03=(a03/a36);
+  a15=(a15+a03);
+  a11=(a11*a15);
+  a37=(a37+a11);
+  a06=(a06/a09);
+  a06=(a06*a15);
+  a37=(a37-a06);
+  a48=(a48+a37);
+  a46=(a46*a48);
+  a41=(a41+a46);
+  a15=(a15/a09);
+  a09=(a04*a15);
+  a41=(a41+a09);
+  if (res[0]!=0) res[0][0]=a41;
+  a30=(a30*a39);
+  a17=(a17*a39);
+  a30=(a30-a17);
+  a19=(a19*a40);
+  a30=(a30-a19);
+  a20=(a12*a20);
+  a18=(a18*a20);
+  a30=(a30+a18);
+  a27=(a27*a44);
+  a30=(a30+a27);
+  a04=(a04*a21);
+  a30=(a30-a04);
+  a25=(a25*a44);
+  a25=(a00*a25);
+  a30=(a30-a25);
+  a14=(a14*a42);
+  a30=(a30-a14);
+  a10=(a10*a15);
+  a30=(a30-a10);
+  a10=(a01+a01);
+  a00=(a00*a47);
+  a00=(a00+a37);
+  a10=(a10*a00);
+  a30=(a30+a10);
+  a12=(a12/a36);
+  a02=(a02*a12);
+  a30=(a30+a02);
+  if (res[0]!=0) res[0][1]=a30;
+  a02=(a05*a21);
+  a12=(a01*a15);
+  a02=(a02+a12);
+  a02=(-a02);
+  if (res[0]!=0) res[0][2]=a02;
+  a05=(a05*a15);
+  a01=(a01*a21);
+  a05=(a05-a01);
+  if (res[0]!=0) res[0][3]=a05;
+  a41=(-a41);
+  if (res[0]!=0) res[0][4]=a41;
+  a30=(-a30);
+  if (res[0]!=0) res[0][5]=a30;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f87(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_pos_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_pos_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_stance_slip_pos_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_pos_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_pos_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_pos_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_stance_slip_pos_sticks:(x[6],p[13])->(x_plus[6]) */
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[0][0];
+  a1=arg[0][4];
+  a2=(a0-a1);
+  a3=casadi_sq(a2);
+  a4=arg[0][1];
+  a5=arg[0][5];
+  a6=(a4-a5);
+  a7=casadi_sq(a6);
+  a3=(a3+a7);
+  a3=CLIMB_F(sqrt)(a3);
+  if (res[0]!=0) res[0][0]=a3;
+  a6=CLIMB_F(atan2)(a6,a2);
+  if (res[0]!=0) res[0][1]=a6;
+  a6=arg[0][2];
+  a2=(a0*a6);
+  a3=casadi_sq(a0);
+  a7=casadi_sq(a1);
+  a3=(a3+a7);
+  a7=casadi_sq(a4);
+  a3=(a3+a7);
+  a7=casadi_sq(a5);
+  a3=(a3+a7);
+  a7=-CLIMB_R(2.);
+  a8=(a7*a0);
+  a8=(a8*a1);
+  a3=(a3+a8);
+  a7=(a7*a4);
+  a7=(a7*a5);
+  a3=(a3+a7);
+  a7=CLIMB_F(sqrt)(a3);
+  a2=(a2/a7);
+  a8=(a6*a1);
+  a8=(a8/a7);
+  a2=(a2-a8);
+  a8=arg[0][3];
+  a9=(a4*a8);
+  a9=(a9/a7);
+  a2=(a2+a9);
+  a9=(a8*a5);
+  a9=(a9/a7);
+  a2=(a2-a9);
+  if (res[0]!=0) res[0][2]=a2;
+  a0=(a0*a8);
+  a0=(a0/a3);
+  a4=(a6*a4);
+  a4=(a4/a3);
+  a0=(a0-a4);
+  a6=(a6*a5);
+  a6=(a6/a3);
+  a0=(a0+a6);
+  a8=(a1*a8);
+  a8=(a8/a3);
+  a0=(a0-a8);
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a5;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f88(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_sticks_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_sticks_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_sticks_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_sticks_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_sticks_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_sticks_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_sticks_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_pos_sticks_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_pos_sticks_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_stance_slip_pos_sticks_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_pos_sticks_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_pos_sticks_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_pos_sticks_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_pos_sticks_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_reset_stance_slip_pos_sticks_jac:(x[6],p[13])->(dR_dx[6x6]) */
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[0][0];
+  a01=arg[0][4];
+  a02=(a00-a01);
+  a03=casadi_sq(a02);
+  a04=arg[0][1];
+  a05=arg[0][5];
+  a06=(a04-a05);
+  a07=casadi_sq(a06);
+  a08=(a03+a07);
+  a08=CLIMB_F(sqrt)(a08);
+  a09=(a02/a08);
+  if (res[0]!=0) res[0][0]=a09;
+  a07=(a07+a03);
+  a03=(a06/a07);
+  a10=(-a03);
+  if (res[0]!=0) res[0][1]=a10;
+  a10=arg[0][2];
+  a11=casadi_sq(a00);
+  a12=casadi_sq(a01);
+  a11=(a11+a12);
+  a12=casadi_sq(a04);
+  a11=(a11+a12);
+  a12=casadi_sq(a05);
+  a11=(a11+a12);
+  a12=-CLIMB_R(2.);
+  a13=(a12*a00);
+  a14=(a13*a01);
+  a11=(a11+a14);
+  a14=(a12*a04);
+  a15=(a14*a05);
+  a11=(a11+a15);
+  a15=CLIMB_F(sqrt)(a11);
+  a16=(a10/a15);
+  a17=(a00*a10);
+  a17=(a17/a15);
+  a17=(a17/a15);
+  a18=(a00+a00);
+  a19=(a12*a01);
+  a18=(a18+a19);
+  a19=(a15+a15);
+  a20=(a18/a19);
+  a21=(a17*a20);
+  a21=(a16-a21);
+  a22=(a10*a01);
+  a22=(a22/a15);
+  a22=(a22/a15);
+  a23=(a22*a20);
+  a21=(a21+a23);
+  a23=arg[0][3];
+  a24=(a04*a23);
+  a24=(a24/a15);
+  a24=(a24/a15);
+  a25=(a24*a20);
+  a21=(a21-a25);
+  a25=(a23*a05);
+  a25=(a25/a15);
+  a25=(a25/a15);
+  a20=(a25*a20);
+  a21=(a21+a20);
+  if (res[0]!=0) res[0][2]=a21;
+  a21=(a23/a11);
+  a20=(a00*a23);
+  a20=(a20/a11);
+  a20=(a20/a11);
+  a26=(a20*a18);
+  a26=(a21-a26);
+  a27=(a10*a04);
+  a27=(a27/a11);
+  a27=(a27/a11);
+  a28=(a27*a18);
+  a26=(a26+a28);
+  a28=(a10*a05);
+  a28=(a28/a11);
+  a28=(a28/a11);
+  a29=(a28*a18);
+  a26=(a26-a29);
+  a29=(a01*a23);
+  a29=(a29/a11);
+  a29=(a29/a11);
+  a18=(a29*a18);
+  a26=(a26+a18);
+  if (res[0]!=0) res[0][3]=a26;
+  a26=CLIMB_R(0.);
+  if (res[0]!=0) res[0][4]=a26;
+  if (res[0]!=0) res[0][5]=a26;
+  a06=(a06/a08);
+  if (res[0]!=0) res[0][6]=a06;
+  a02=(a02/a07);
+  if (res[0]!=0) res[0][7]=a02;
+  a07=(a04+a04);
+  a12=(a12*a05);
+  a07=(a07+a12);
+  a12=(a07/a19);
+  a08=(a22*a12);
+  a18=(a17*a12);
+  a08=(a08-a18);
+  a23=(a23/a15);
+  a18=(a24*a12);
+  a18=(a23-a18);
+  a08=(a08+a18);
+  a12=(a25*a12);
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][8]=a08;
+  a08=(a29*a07);
+  a12=(a20*a07);
+  a10=(a10/a11);
+  a18=(a27*a07);
+  a18=(a10-a18);
+  a12=(a12+a18);
+  a07=(a28*a07);
+  a12=(a12+a07);
+  a08=(a08-a12);
+  if (res[0]!=0) res[0][9]=a08;
+  if (res[0]!=0) res[0][10]=a26;
+  if (res[0]!=0) res[0][11]=a26;
+  if (res[0]!=0) res[0][12]=a26;
+  if (res[0]!=0) res[0][13]=a26;
+  a08=(a00/a15);
+  a12=(a01/a15);
+  a08=(a08-a12);
+  if (res[0]!=0) res[0][14]=a08;
+  a08=(a05/a11);
+  a12=(a04/a11);
+  a08=(a08-a12);
+  if (res[0]!=0) res[0][15]=a08;
+  if (res[0]!=0) res[0][16]=a26;
+  if (res[0]!=0) res[0][17]=a26;
+  if (res[0]!=0) res[0][18]=a26;
+  if (res[0]!=0) res[0][19]=a26;
+  a04=(a04/a15);
+  a15=(a05/a15);
+  a04=(a04-a15);
+  if (res[0]!=0) res[0][20]=a04;
+  a00=(a00/a11);
+  a11=(a01/a11);
+  a00=(a00-a11);
+  if (res[0]!=0) res[0][21]=a00;
+  if (res[0]!=0) res[0][22]=a26;
+  if (res[0]!=0) res[0][23]=a26;
+  a09=(-a09);
+  if (res[0]!=0) res[0][24]=a09;
+  if (res[0]!=0) res[0][25]=a03;
+  a01=(a01+a01);
+  a01=(a01+a13);
+  a13=(a01/a19);
+  a03=(a25*a13);
+  a09=(a17*a13);
+  a00=(a22*a13);
+  a16=(a16-a00);
+  a09=(a09+a16);
+  a13=(a24*a13);
+  a09=(a09+a13);
+  a03=(a03-a09);
+  if (res[0]!=0) res[0][26]=a03;
+  a03=(a27*a01);
+  a09=(a20*a01);
+  a03=(a03-a09);
+  a09=(a28*a01);
+  a03=(a03-a09);
+  a01=(a29*a01);
+  a21=(a21-a01);
+  a03=(a03-a21);
+  if (res[0]!=0) res[0][27]=a03;
+  a03=CLIMB_R(1.);
+  if (res[0]!=0) res[0][28]=a03;
+  if (res[0]!=0) res[0][29]=a26;
+  a06=(-a06);
+  if (res[0]!=0) res[0][30]=a06;
+  a02=(-a02);
+  if (res[0]!=0) res[0][31]=a02;
+  a05=(a05+a05);
+  a05=(a05+a14);
+  a19=(a05/a19);
+  a22=(a22*a19);
+  a17=(a17*a19);
+  a22=(a22-a17);
+  a24=(a24*a19);
+  a22=(a22-a24);
+  a25=(a25*a19);
+  a23=(a23-a25);
+  a22=(a22-a23);
+  if (res[0]!=0) res[0][32]=a22;
+  a27=(a27*a05);
+  a20=(a20*a05);
+  a27=(a27-a20);
+  a28=(a28*a05);
+  a10=(a10-a28);
+  a27=(a27+a10);
+  a29=(a29*a05);
+  a27=(a27+a29);
+  if (res[0]!=0) res[0][33]=a27;
+  if (res[0]!=0) res[0][34]=a26;
+  if (res[0]!=0) res[0][35]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f89(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_reset_stance_slip_pos_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_pos_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_reset_stance_slip_pos_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_reset_stance_slip_pos_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_pos_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_reset_stance_slip_pos_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dR_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_pos_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_reset_stance_slip_pos_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=arg[1][5];
+  a01=arg[0][1];
+  a02=arg[0][5];
+  a01=(a01-a02);
+  a02=arg[1][9];
+  a03=(a02*a01);
+  a04=arg[0][3];
+  a05=arg[0][0];
+  a06=arg[0][4];
+  a05=(a05-a06);
+  a06=(a04*a05);
+  a07=casadi_sq(a05);
+  a08=casadi_sq(a01);
+  a09=(a07+a08);
+  a06=(a06/a09);
+  a10=arg[0][2];
+  a11=(a10*a01);
+  a11=(a11/a09);
+  a12=(a06-a11);
+  a13=(a03*a12);
+  a14=arg[1][3];
+  a15=(a14*a05);
+  a16=(a14*a01);
+  a17=(a02*a05);
+  a18=(a17*a12);
+  a16=(a16+a18);
+  a18=arg[1][6];
+  a19=(a18*a05);
+  a20=(a19*a12);
+  a20=(a20/a09);
+  a16=(a16+a20);
+  a21=(a00*a01);
+  a22=(a10*a05);
+  a23=CLIMB_F(sqrt)(a09);
+  a22=(a22/a23);
+  a24=(a04*a01);
+  a24=(a24/a23);
+  a25=(a22+a24);
+  a26=(a21*a25);
+  a26=(a26/a23);
+  a16=(a16+a26);
+  a27=arg[1][1];
+  a27=(a14*a27);
+  a28=(a27*a01);
+  a28=(a28/a23);
+  a16=(a16-a28);
+  a29=arg[1][11];
+  a16=(a16/a29);
+  a15=(a15+a16);
+  a13=(a13-a15);
+  a15=(a18*a01);
+  a16=(a15*a12);
+  a16=(a16/a09);
+  a13=(a13+a16);
+  a30=(a00*a05);
+  a31=(a30*a25);
+  a31=(a31/a23);
+  a13=(a13-a31);
+  a32=(a27*a05);
+  a32=(a32/a23);
+  a13=(a13+a32);
+  a33=(a19*a01);
+  a34=casadi_sq(a09);
+  a33=(a33/a34);
+  a35=(a18*a07);
+  a35=(a35/a34);
+  a07=(a02*a07);
+  a07=(a07/a09);
+  a36=(a35+a07);
+  a08=(a00*a08);
+  a08=(a08/a09);
+  a36=(a36+a08);
+  a36=(a36/a29);
+  a36=(a33-a36);
+  a37=(a17*a01);
+  a37=(a37/a09);
+  a36=(a36+a37);
+  a38=(a30*a01);
+  a38=(a38/a09);
+  a36=(a36-a38);
+  a13=(a13/a36);
+  a13=(a13/a36);
+  a39=(a13/a09);
+  a40=(a01*a39);
+  a41=(a00*a40);
+  a40=(a02*a40);
+  a41=(a41-a40);
+  a40=(a13/a34);
+  a42=(a01*a40);
+  a42=(a18*a42);
+  a41=(a41-a42);
+  a42=(CLIMB_R(1.)/a23);
+  a42=(a42/a36);
+  a42=(a27*a42);
+  a41=(a41+a42);
+  a42=(CLIMB_R(1.)/a36);
+  a43=(a42/a23);
+  a44=(a25*a43);
+  a44=(a00*a44);
+  a41=(a41-a44);
+  a43=(a30*a43);
+  a42=(a42/a29);
+  a44=(a42/a23);
+  a21=(a21*a44);
+  a43=(a43+a21);
+  a21=(a43/a23);
+  a45=(a10*a21);
+  a41=(a41-a45);
+  a45=(a42/a09);
+  a46=(a12*a45);
+  a46=(a18*a46);
+  a41=(a41-a46);
+  a46=(a12*a42);
+  a46=(a02*a46);
+  a41=(a41-a46);
+  a46=(a14/a36);
+  a41=(a41-a46);
+  a46=(a05+a05);
+  a29=(a13/a29);
+  a47=(a29/a09);
+  a48=(a02*a47);
+  a49=(a29/a34);
+  a49=(a18*a49);
+  a48=(a48+a49);
+  a37=(a37/a09);
+  a37=(a37*a13);
+  a38=(a38/a09);
+  a38=(a38*a13);
+  a37=(a37-a38);
+  a08=(a08/a09);
+  a08=(a08*a29);
+  a37=(a37-a08);
+  a07=(a07/a09);
+  a07=(a07*a29);
+  a37=(a37-a07);
+  a07=(a09+a09);
+  a33=(a33/a34);
+  a33=(a33*a13);
+  a35=(a35/a34);
+  a35=(a35*a29);
+  a33=(a33-a35);
+  a07=(a07*a33);
+  a37=(a37+a07);
+  a16=(a16/a09);
+  a16=(a16/a36);
+  a37=(a37-a16);
+  a31=(a31/a23);
+  a31=(a31/a36);
+  a32=(a32/a23);
+  a32=(a32/a36);
+  a31=(a31-a32);
+  a28=(a28/a23);
+  a28=(a28*a42);
+  a31=(a31-a28);
+  a26=(a26/a23);
+  a26=(a26*a42);
+  a31=(a31+a26);
+  a24=(a24/a23);
+  a24=(a24*a43);
+  a31=(a31+a24);
+  a22=(a22/a23);
+  a22=(a22*a43);
+  a31=(a31+a22);
+  a23=(a23+a23);
+  a31=(a31/a23);
+  a37=(a37+a31);
+  a20=(a20/a09);
+  a20=(a20*a42);
+  a37=(a37+a20);
+  a11=(a11/a09);
+  a20=(CLIMB_R(1.)/a09);
+  a20=(a20/a36);
+  a15=(a15*a20);
+  a45=(a19*a45);
+  a15=(a15-a45);
+  a45=(a17*a42);
+  a15=(a15-a45);
+  a03=(a03/a36);
+  a15=(a15+a03);
+  a11=(a11*a15);
+  a37=(a37+a11);
+  a06=(a06/a09);
+  a06=(a06*a15);
+  a37=(a37-a06);
+  a48=(a48+a37);
+  a46=(a46*a48);
+  a41=(a41+a46);
+  a15=(a15/a09);
+  a09=(a04*a15);
+  a41=(a41+a09);
+  if (res[0]!=0) res[0][0]=a41;
+  a30=(a30*a39);
+  a17=(a17*a39);
+  a30=(a30-a17);
+  a19=(a19*a40);
+  a30=(a30-a19);
+  a20=(a12*a20);
+  a18=(a18*a20);
+  a30=(a30+a18);
+  a27=(a27*a44);
+  a30=(a30+a27);
+  a04=(a04*a21);
+  a30=(a30-a04);
+  a25=(a25*a44);
+  a25=(a00*a25);
+  a30=(a30-a25);
+  a14=(a14*a42);
+  a30=(a30-a14);
+  a10=(a10*a15);
+  a30=(a30-a10);
+  a10=(a01+a01);
+  a00=(a00*a47);
+  a00=(a00+a37);
+  a10=(a10*a00);
+  a30=(a30+a10);
+  a12=(a12/a36);
+  a02=(a02*a12);
+  a30=(a30+a02);
+  if (res[0]!=0) res[0][1]=a30;
+  a02=(a05*a21);
+  a12=(a01*a15);
+  a02=(a02+a12);
+  a02=(-a02);
+  if (res[0]!=0) res[0][2]=a02;
+  a05=(a05*a15);
+  a01=(a01*a21);
+  a05=(a05-a01);
+  if (res[0]!=0) res[0][3]=a05;
+  a41=(-a41);
+  if (res[0]!=0) res[0][4]=a41;
+  a30=(-a30);
+  if (res[0]!=0) res[0][5]=a30;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f90(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_e_guard_touchdown_jac:(x[4],p[13])->(dg_dx[1x4]) */
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3762,7 +17688,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a1=arg[1][8];
   a0=(a0*a1);
   a1=arg[1][7];
-  a2=arg[1][11];
+  a2=arg[1][12];
   a3=arg[0][3];
   a3=(a2*a3);
   a1=(a1-a3);
@@ -3774,7 +17700,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f91(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_alloc_mem(void) {
@@ -3839,7 +17765,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -3860,8 +17786,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_guard_touchdown_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_reset_touchdown:(x[4],p[12])->(x_plus[6]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_touchdown:(x[4],p[13])->(x_plus[6]) */
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3871,7 +17797,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a0*a1);
   if (res[0]!=0) res[0][0]=a2;
   a3=arg[1][7];
-  a4=arg[1][11];
+  a4=arg[1][12];
   a5=arg[0][3];
   a4=(a4*a5);
   a3=(a3-a4);
@@ -3903,7 +17829,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f92(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_alloc_mem(void) {
@@ -3989,8 +17915,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_e_reset_touchdown_jac:(x[4],p[12])->(dR_dx[6x4]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_reset_touchdown_jac:(x[4],p[13])->(dR_dx[6x4]) */
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4012,7 +17938,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][12]=a00;
   if (res[0]!=0) res[0][13]=a00;
   a01=arg[1][7];
-  a02=arg[1][11];
+  a02=arg[1][12];
   a03=arg[0][3];
   a04=(a02*a03);
   a01=(a01-a04);
@@ -4057,7 +17983,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f93(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_alloc_mem(void) {
@@ -4122,7 +18048,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -4143,8 +18069,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_reset_touchdown_jac_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_e_section_touchdown_to:(s[2],p[12])->(x[6],dx_ds[6x2]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_section_touchdown_to:(s[2],p[13])->(x[6],dx_ds[6x2]) */
+static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4155,7 +18081,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a00*a01);
   if (res[0]!=0) res[0][0]=a00;
   a01=arg[1][7];
-  a02=arg[1][11];
+  a02=arg[1][12];
   a03=arg[0][1];
   a04=(a02*a03);
   a01=(a01-a04);
@@ -4240,7 +18166,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f94(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_alloc_mem(void) {
@@ -4307,7 +18233,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsit
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_to_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s6;
-    case 1: return casadi_s12;
+    case 1: return casadi_s16;
     default: return 0;
   }
 }
@@ -4328,8 +18254,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_to_work_bytes(casadi_int
   return 0;
 }
 
-/* parkourbot_e_section_touchdown_from:(x[6],p[12])->(s[2],ds_dx[2x6]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_e_section_touchdown_from:(x[6],p[13])->(s[2],ds_dx[2x6]) */
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4373,7 +18299,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f95(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_e_section_touchdown_from_alloc_mem(void) {
@@ -4440,7 +18366,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_spars
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_e_section_touchdown_from_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s5;
-    case 1: return casadi_s13;
+    case 1: return casadi_s17;
     default: return 0;
   }
 }

@@ -395,6 +395,426 @@ int parkourbot_e_stance_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define parkourbot_e_stance_enabled_SZ_RES 1
 #define parkourbot_e_stance_enabled_SZ_IW 0
 #define parkourbot_e_stance_enabled_SZ_W 0
+int parkourbot_e_stance_slip_pos_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_pos_pre_alloc_mem(void);
+int parkourbot_e_stance_slip_pos_pre_init_mem(int mem);
+void parkourbot_e_stance_slip_pos_pre_free_mem(int mem);
+int parkourbot_e_stance_slip_pos_pre_checkout(void);
+void parkourbot_e_stance_slip_pos_pre_release(int mem);
+void parkourbot_e_stance_slip_pos_pre_incref(void);
+void parkourbot_e_stance_slip_pos_pre_decref(void);
+casadi_int parkourbot_e_stance_slip_pos_pre_n_in(void);
+casadi_int parkourbot_e_stance_slip_pos_pre_n_out(void);
+casadi_real parkourbot_e_stance_slip_pos_pre_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_pre_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_pre_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_pre_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_pre_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_pos_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_pos_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_pos_pre_SZ_ARG 1
+#define parkourbot_e_stance_slip_pos_pre_SZ_RES 1
+#define parkourbot_e_stance_slip_pos_pre_SZ_IW 0
+#define parkourbot_e_stance_slip_pos_pre_SZ_W 0
+int parkourbot_e_stance_slip_pos_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_pos_f_alloc_mem(void);
+int parkourbot_e_stance_slip_pos_f_init_mem(int mem);
+void parkourbot_e_stance_slip_pos_f_free_mem(int mem);
+int parkourbot_e_stance_slip_pos_f_checkout(void);
+void parkourbot_e_stance_slip_pos_f_release(int mem);
+void parkourbot_e_stance_slip_pos_f_incref(void);
+void parkourbot_e_stance_slip_pos_f_decref(void);
+casadi_int parkourbot_e_stance_slip_pos_f_n_in(void);
+casadi_int parkourbot_e_stance_slip_pos_f_n_out(void);
+casadi_real parkourbot_e_stance_slip_pos_f_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_f_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_f_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_f_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_f_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_pos_f_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_pos_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_pos_f_SZ_ARG 2
+#define parkourbot_e_stance_slip_pos_f_SZ_RES 1
+#define parkourbot_e_stance_slip_pos_f_SZ_IW 0
+#define parkourbot_e_stance_slip_pos_f_SZ_W 0
+int parkourbot_e_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_e_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_e_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_e_stance_slip_pos_jac_checkout(void);
+void parkourbot_e_stance_slip_pos_jac_release(int mem);
+void parkourbot_e_stance_slip_pos_jac_incref(void);
+void parkourbot_e_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_e_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_e_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_e_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_e_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_e_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_e_stance_slip_pos_jac_SZ_W 0
+int parkourbot_e_stance_slip_pos_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_pos_mass_alloc_mem(void);
+int parkourbot_e_stance_slip_pos_mass_init_mem(int mem);
+void parkourbot_e_stance_slip_pos_mass_free_mem(int mem);
+int parkourbot_e_stance_slip_pos_mass_checkout(void);
+void parkourbot_e_stance_slip_pos_mass_release(int mem);
+void parkourbot_e_stance_slip_pos_mass_incref(void);
+void parkourbot_e_stance_slip_pos_mass_decref(void);
+casadi_int parkourbot_e_stance_slip_pos_mass_n_in(void);
+casadi_int parkourbot_e_stance_slip_pos_mass_n_out(void);
+casadi_real parkourbot_e_stance_slip_pos_mass_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_mass_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_mass_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_mass_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_mass_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_pos_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_pos_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_pos_mass_SZ_ARG 2
+#define parkourbot_e_stance_slip_pos_mass_SZ_RES 1
+#define parkourbot_e_stance_slip_pos_mass_SZ_IW 0
+#define parkourbot_e_stance_slip_pos_mass_SZ_W 0
+int parkourbot_e_stance_slip_pos_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_pos_guards_alloc_mem(void);
+int parkourbot_e_stance_slip_pos_guards_init_mem(int mem);
+void parkourbot_e_stance_slip_pos_guards_free_mem(int mem);
+int parkourbot_e_stance_slip_pos_guards_checkout(void);
+void parkourbot_e_stance_slip_pos_guards_release(int mem);
+void parkourbot_e_stance_slip_pos_guards_incref(void);
+void parkourbot_e_stance_slip_pos_guards_decref(void);
+casadi_int parkourbot_e_stance_slip_pos_guards_n_in(void);
+casadi_int parkourbot_e_stance_slip_pos_guards_n_out(void);
+casadi_real parkourbot_e_stance_slip_pos_guards_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_guards_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_guards_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_guards_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_guards_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_pos_guards_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_pos_guards_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_pos_guards_SZ_ARG 2
+#define parkourbot_e_stance_slip_pos_guards_SZ_RES 1
+#define parkourbot_e_stance_slip_pos_guards_SZ_IW 0
+#define parkourbot_e_stance_slip_pos_guards_SZ_W 0
+int parkourbot_e_stance_slip_pos_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_pos_fg_alloc_mem(void);
+int parkourbot_e_stance_slip_pos_fg_init_mem(int mem);
+void parkourbot_e_stance_slip_pos_fg_free_mem(int mem);
+int parkourbot_e_stance_slip_pos_fg_checkout(void);
+void parkourbot_e_stance_slip_pos_fg_release(int mem);
+void parkourbot_e_stance_slip_pos_fg_incref(void);
+void parkourbot_e_stance_slip_pos_fg_decref(void);
+casadi_int parkourbot_e_stance_slip_pos_fg_n_in(void);
+casadi_int parkourbot_e_stance_slip_pos_fg_n_out(void);
+casadi_real parkourbot_e_stance_slip_pos_fg_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_fg_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_fg_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_fg_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_fg_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_pos_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_pos_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_pos_fg_SZ_ARG 2
+#define parkourbot_e_stance_slip_pos_fg_SZ_RES 2
+#define parkourbot_e_stance_slip_pos_fg_SZ_IW 0
+#define parkourbot_e_stance_slip_pos_fg_SZ_W 0
+int parkourbot_e_stance_slip_pos_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_pos_rates_alloc_mem(void);
+int parkourbot_e_stance_slip_pos_rates_init_mem(int mem);
+void parkourbot_e_stance_slip_pos_rates_free_mem(int mem);
+int parkourbot_e_stance_slip_pos_rates_checkout(void);
+void parkourbot_e_stance_slip_pos_rates_release(int mem);
+void parkourbot_e_stance_slip_pos_rates_incref(void);
+void parkourbot_e_stance_slip_pos_rates_decref(void);
+casadi_int parkourbot_e_stance_slip_pos_rates_n_in(void);
+casadi_int parkourbot_e_stance_slip_pos_rates_n_out(void);
+casadi_real parkourbot_e_stance_slip_pos_rates_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_rates_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_rates_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_rates_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_rates_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_pos_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_pos_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_pos_rates_SZ_ARG 3
+#define parkourbot_e_stance_slip_pos_rates_SZ_RES 1
+#define parkourbot_e_stance_slip_pos_rates_SZ_IW 0
+#define parkourbot_e_stance_slip_pos_rates_SZ_W 0
+int parkourbot_e_stance_slip_pos_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_pos_times_alloc_mem(void);
+int parkourbot_e_stance_slip_pos_times_init_mem(int mem);
+void parkourbot_e_stance_slip_pos_times_free_mem(int mem);
+int parkourbot_e_stance_slip_pos_times_checkout(void);
+void parkourbot_e_stance_slip_pos_times_release(int mem);
+void parkourbot_e_stance_slip_pos_times_incref(void);
+void parkourbot_e_stance_slip_pos_times_decref(void);
+casadi_int parkourbot_e_stance_slip_pos_times_n_in(void);
+casadi_int parkourbot_e_stance_slip_pos_times_n_out(void);
+casadi_real parkourbot_e_stance_slip_pos_times_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_times_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_times_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_times_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_times_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_pos_times_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_pos_times_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_pos_times_SZ_ARG 1
+#define parkourbot_e_stance_slip_pos_times_SZ_RES 1
+#define parkourbot_e_stance_slip_pos_times_SZ_IW 0
+#define parkourbot_e_stance_slip_pos_times_SZ_W 0
+int parkourbot_e_stance_slip_pos_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_pos_contact_alloc_mem(void);
+int parkourbot_e_stance_slip_pos_contact_init_mem(int mem);
+void parkourbot_e_stance_slip_pos_contact_free_mem(int mem);
+int parkourbot_e_stance_slip_pos_contact_checkout(void);
+void parkourbot_e_stance_slip_pos_contact_release(int mem);
+void parkourbot_e_stance_slip_pos_contact_incref(void);
+void parkourbot_e_stance_slip_pos_contact_decref(void);
+casadi_int parkourbot_e_stance_slip_pos_contact_n_in(void);
+casadi_int parkourbot_e_stance_slip_pos_contact_n_out(void);
+casadi_real parkourbot_e_stance_slip_pos_contact_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_contact_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_contact_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_contact_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_contact_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_pos_contact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_pos_contact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_pos_contact_SZ_ARG 2
+#define parkourbot_e_stance_slip_pos_contact_SZ_RES 1
+#define parkourbot_e_stance_slip_pos_contact_SZ_IW 0
+#define parkourbot_e_stance_slip_pos_contact_SZ_W 0
+int parkourbot_e_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_pos_enabled_alloc_mem(void);
+int parkourbot_e_stance_slip_pos_enabled_init_mem(int mem);
+void parkourbot_e_stance_slip_pos_enabled_free_mem(int mem);
+int parkourbot_e_stance_slip_pos_enabled_checkout(void);
+void parkourbot_e_stance_slip_pos_enabled_release(int mem);
+void parkourbot_e_stance_slip_pos_enabled_incref(void);
+void parkourbot_e_stance_slip_pos_enabled_decref(void);
+casadi_int parkourbot_e_stance_slip_pos_enabled_n_in(void);
+casadi_int parkourbot_e_stance_slip_pos_enabled_n_out(void);
+casadi_real parkourbot_e_stance_slip_pos_enabled_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_enabled_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_pos_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_pos_enabled_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_pos_enabled_SZ_ARG 2
+#define parkourbot_e_stance_slip_pos_enabled_SZ_RES 1
+#define parkourbot_e_stance_slip_pos_enabled_SZ_IW 0
+#define parkourbot_e_stance_slip_pos_enabled_SZ_W 0
+int parkourbot_e_stance_slip_neg_pre(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_neg_pre_alloc_mem(void);
+int parkourbot_e_stance_slip_neg_pre_init_mem(int mem);
+void parkourbot_e_stance_slip_neg_pre_free_mem(int mem);
+int parkourbot_e_stance_slip_neg_pre_checkout(void);
+void parkourbot_e_stance_slip_neg_pre_release(int mem);
+void parkourbot_e_stance_slip_neg_pre_incref(void);
+void parkourbot_e_stance_slip_neg_pre_decref(void);
+casadi_int parkourbot_e_stance_slip_neg_pre_n_in(void);
+casadi_int parkourbot_e_stance_slip_neg_pre_n_out(void);
+casadi_real parkourbot_e_stance_slip_neg_pre_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_pre_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_pre_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_pre_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_pre_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_neg_pre_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_neg_pre_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_neg_pre_SZ_ARG 1
+#define parkourbot_e_stance_slip_neg_pre_SZ_RES 1
+#define parkourbot_e_stance_slip_neg_pre_SZ_IW 0
+#define parkourbot_e_stance_slip_neg_pre_SZ_W 0
+int parkourbot_e_stance_slip_neg_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_neg_f_alloc_mem(void);
+int parkourbot_e_stance_slip_neg_f_init_mem(int mem);
+void parkourbot_e_stance_slip_neg_f_free_mem(int mem);
+int parkourbot_e_stance_slip_neg_f_checkout(void);
+void parkourbot_e_stance_slip_neg_f_release(int mem);
+void parkourbot_e_stance_slip_neg_f_incref(void);
+void parkourbot_e_stance_slip_neg_f_decref(void);
+casadi_int parkourbot_e_stance_slip_neg_f_n_in(void);
+casadi_int parkourbot_e_stance_slip_neg_f_n_out(void);
+casadi_real parkourbot_e_stance_slip_neg_f_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_f_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_f_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_f_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_f_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_neg_f_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_neg_f_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_neg_f_SZ_ARG 2
+#define parkourbot_e_stance_slip_neg_f_SZ_RES 1
+#define parkourbot_e_stance_slip_neg_f_SZ_IW 0
+#define parkourbot_e_stance_slip_neg_f_SZ_W 0
+int parkourbot_e_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_e_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_e_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_e_stance_slip_neg_jac_checkout(void);
+void parkourbot_e_stance_slip_neg_jac_release(int mem);
+void parkourbot_e_stance_slip_neg_jac_incref(void);
+void parkourbot_e_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_e_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_e_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_e_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_e_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_e_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_e_stance_slip_neg_jac_SZ_W 0
+int parkourbot_e_stance_slip_neg_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_neg_mass_alloc_mem(void);
+int parkourbot_e_stance_slip_neg_mass_init_mem(int mem);
+void parkourbot_e_stance_slip_neg_mass_free_mem(int mem);
+int parkourbot_e_stance_slip_neg_mass_checkout(void);
+void parkourbot_e_stance_slip_neg_mass_release(int mem);
+void parkourbot_e_stance_slip_neg_mass_incref(void);
+void parkourbot_e_stance_slip_neg_mass_decref(void);
+casadi_int parkourbot_e_stance_slip_neg_mass_n_in(void);
+casadi_int parkourbot_e_stance_slip_neg_mass_n_out(void);
+casadi_real parkourbot_e_stance_slip_neg_mass_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_mass_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_mass_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_mass_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_mass_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_neg_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_neg_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_neg_mass_SZ_ARG 2
+#define parkourbot_e_stance_slip_neg_mass_SZ_RES 1
+#define parkourbot_e_stance_slip_neg_mass_SZ_IW 0
+#define parkourbot_e_stance_slip_neg_mass_SZ_W 0
+int parkourbot_e_stance_slip_neg_guards(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_neg_guards_alloc_mem(void);
+int parkourbot_e_stance_slip_neg_guards_init_mem(int mem);
+void parkourbot_e_stance_slip_neg_guards_free_mem(int mem);
+int parkourbot_e_stance_slip_neg_guards_checkout(void);
+void parkourbot_e_stance_slip_neg_guards_release(int mem);
+void parkourbot_e_stance_slip_neg_guards_incref(void);
+void parkourbot_e_stance_slip_neg_guards_decref(void);
+casadi_int parkourbot_e_stance_slip_neg_guards_n_in(void);
+casadi_int parkourbot_e_stance_slip_neg_guards_n_out(void);
+casadi_real parkourbot_e_stance_slip_neg_guards_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_guards_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_guards_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_guards_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_guards_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_neg_guards_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_neg_guards_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_neg_guards_SZ_ARG 2
+#define parkourbot_e_stance_slip_neg_guards_SZ_RES 1
+#define parkourbot_e_stance_slip_neg_guards_SZ_IW 0
+#define parkourbot_e_stance_slip_neg_guards_SZ_W 0
+int parkourbot_e_stance_slip_neg_fg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_neg_fg_alloc_mem(void);
+int parkourbot_e_stance_slip_neg_fg_init_mem(int mem);
+void parkourbot_e_stance_slip_neg_fg_free_mem(int mem);
+int parkourbot_e_stance_slip_neg_fg_checkout(void);
+void parkourbot_e_stance_slip_neg_fg_release(int mem);
+void parkourbot_e_stance_slip_neg_fg_incref(void);
+void parkourbot_e_stance_slip_neg_fg_decref(void);
+casadi_int parkourbot_e_stance_slip_neg_fg_n_in(void);
+casadi_int parkourbot_e_stance_slip_neg_fg_n_out(void);
+casadi_real parkourbot_e_stance_slip_neg_fg_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_fg_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_fg_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_fg_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_fg_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_neg_fg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_neg_fg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_neg_fg_SZ_ARG 2
+#define parkourbot_e_stance_slip_neg_fg_SZ_RES 2
+#define parkourbot_e_stance_slip_neg_fg_SZ_IW 0
+#define parkourbot_e_stance_slip_neg_fg_SZ_W 0
+int parkourbot_e_stance_slip_neg_rates(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_neg_rates_alloc_mem(void);
+int parkourbot_e_stance_slip_neg_rates_init_mem(int mem);
+void parkourbot_e_stance_slip_neg_rates_free_mem(int mem);
+int parkourbot_e_stance_slip_neg_rates_checkout(void);
+void parkourbot_e_stance_slip_neg_rates_release(int mem);
+void parkourbot_e_stance_slip_neg_rates_incref(void);
+void parkourbot_e_stance_slip_neg_rates_decref(void);
+casadi_int parkourbot_e_stance_slip_neg_rates_n_in(void);
+casadi_int parkourbot_e_stance_slip_neg_rates_n_out(void);
+casadi_real parkourbot_e_stance_slip_neg_rates_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_rates_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_rates_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_rates_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_rates_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_neg_rates_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_neg_rates_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_neg_rates_SZ_ARG 3
+#define parkourbot_e_stance_slip_neg_rates_SZ_RES 1
+#define parkourbot_e_stance_slip_neg_rates_SZ_IW 0
+#define parkourbot_e_stance_slip_neg_rates_SZ_W 0
+int parkourbot_e_stance_slip_neg_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_neg_times_alloc_mem(void);
+int parkourbot_e_stance_slip_neg_times_init_mem(int mem);
+void parkourbot_e_stance_slip_neg_times_free_mem(int mem);
+int parkourbot_e_stance_slip_neg_times_checkout(void);
+void parkourbot_e_stance_slip_neg_times_release(int mem);
+void parkourbot_e_stance_slip_neg_times_incref(void);
+void parkourbot_e_stance_slip_neg_times_decref(void);
+casadi_int parkourbot_e_stance_slip_neg_times_n_in(void);
+casadi_int parkourbot_e_stance_slip_neg_times_n_out(void);
+casadi_real parkourbot_e_stance_slip_neg_times_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_times_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_times_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_times_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_times_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_neg_times_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_neg_times_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_neg_times_SZ_ARG 1
+#define parkourbot_e_stance_slip_neg_times_SZ_RES 1
+#define parkourbot_e_stance_slip_neg_times_SZ_IW 0
+#define parkourbot_e_stance_slip_neg_times_SZ_W 0
+int parkourbot_e_stance_slip_neg_contact(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_neg_contact_alloc_mem(void);
+int parkourbot_e_stance_slip_neg_contact_init_mem(int mem);
+void parkourbot_e_stance_slip_neg_contact_free_mem(int mem);
+int parkourbot_e_stance_slip_neg_contact_checkout(void);
+void parkourbot_e_stance_slip_neg_contact_release(int mem);
+void parkourbot_e_stance_slip_neg_contact_incref(void);
+void parkourbot_e_stance_slip_neg_contact_decref(void);
+casadi_int parkourbot_e_stance_slip_neg_contact_n_in(void);
+casadi_int parkourbot_e_stance_slip_neg_contact_n_out(void);
+casadi_real parkourbot_e_stance_slip_neg_contact_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_contact_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_contact_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_contact_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_contact_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_neg_contact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_neg_contact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_neg_contact_SZ_ARG 2
+#define parkourbot_e_stance_slip_neg_contact_SZ_RES 1
+#define parkourbot_e_stance_slip_neg_contact_SZ_IW 0
+#define parkourbot_e_stance_slip_neg_contact_SZ_W 0
+int parkourbot_e_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_stance_slip_neg_enabled_alloc_mem(void);
+int parkourbot_e_stance_slip_neg_enabled_init_mem(int mem);
+void parkourbot_e_stance_slip_neg_enabled_free_mem(int mem);
+int parkourbot_e_stance_slip_neg_enabled_checkout(void);
+void parkourbot_e_stance_slip_neg_enabled_release(int mem);
+void parkourbot_e_stance_slip_neg_enabled_incref(void);
+void parkourbot_e_stance_slip_neg_enabled_decref(void);
+casadi_int parkourbot_e_stance_slip_neg_enabled_n_in(void);
+casadi_int parkourbot_e_stance_slip_neg_enabled_n_out(void);
+casadi_real parkourbot_e_stance_slip_neg_enabled_default_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_enabled_name_in(casadi_int i);
+const char* parkourbot_e_stance_slip_neg_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_stance_slip_neg_enabled_sparsity_out(casadi_int i);
+int parkourbot_e_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_stance_slip_neg_enabled_SZ_ARG 2
+#define parkourbot_e_stance_slip_neg_enabled_SZ_RES 1
+#define parkourbot_e_stance_slip_neg_enabled_SZ_IW 0
+#define parkourbot_e_stance_slip_neg_enabled_SZ_W 0
 int parkourbot_e_guard_collapse_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_e_guard_collapse_jac_alloc_mem(void);
 int parkourbot_e_guard_collapse_jac_init_mem(int mem);
@@ -416,6 +836,48 @@ int parkourbot_e_guard_collapse_jac_work_bytes(casadi_int *sz_arg, casadi_int* s
 #define parkourbot_e_guard_collapse_jac_SZ_RES 1
 #define parkourbot_e_guard_collapse_jac_SZ_IW 0
 #define parkourbot_e_guard_collapse_jac_SZ_W 0
+int parkourbot_e_guard_collapse_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_collapse_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_e_guard_collapse_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_e_guard_collapse_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_e_guard_collapse_stance_slip_neg_jac_checkout(void);
+void parkourbot_e_guard_collapse_stance_slip_neg_jac_release(int mem);
+void parkourbot_e_guard_collapse_stance_slip_neg_jac_incref(void);
+void parkourbot_e_guard_collapse_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_e_guard_collapse_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_e_guard_collapse_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_e_guard_collapse_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_collapse_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_collapse_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_collapse_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_collapse_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_collapse_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_collapse_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_collapse_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_e_guard_collapse_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_e_guard_collapse_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_e_guard_collapse_stance_slip_neg_jac_SZ_W 0
+int parkourbot_e_guard_collapse_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_collapse_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_e_guard_collapse_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_e_guard_collapse_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_e_guard_collapse_stance_slip_pos_jac_checkout(void);
+void parkourbot_e_guard_collapse_stance_slip_pos_jac_release(int mem);
+void parkourbot_e_guard_collapse_stance_slip_pos_jac_incref(void);
+void parkourbot_e_guard_collapse_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_e_guard_collapse_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_e_guard_collapse_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_e_guard_collapse_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_collapse_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_collapse_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_collapse_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_collapse_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_collapse_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_collapse_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_collapse_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_e_guard_collapse_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_e_guard_collapse_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_e_guard_collapse_stance_slip_pos_jac_SZ_W 0
 int parkourbot_e_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_e_guard_fall_back_jac_alloc_mem(void);
 int parkourbot_e_guard_fall_back_jac_init_mem(int mem);
@@ -563,6 +1025,258 @@ int parkourbot_e_reset_liftoff_leg_unloaded_jac_work_bytes(casadi_int *sz_arg, c
 #define parkourbot_e_reset_liftoff_leg_unloaded_jac_SZ_RES 1
 #define parkourbot_e_reset_liftoff_leg_unloaded_jac_SZ_IW 0
 #define parkourbot_e_reset_liftoff_leg_unloaded_jac_SZ_W 0
+int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_checkout(void);
+void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_release(int mem);
+void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_incref(void);
+void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_W 0
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_alloc_mem(void);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_init_mem(int mem);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_free_mem(int mem);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_checkout(void);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_release(int mem);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_incref(void);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_decref(void);
+casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_SZ_RES 1
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_SZ_IW 0
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_SZ_W 0
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_checkout(void);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_release(int mem);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_incref(void);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_W 0
+int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_checkout(void);
+void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_release(int mem);
+void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_incref(void);
+void parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_W 0
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_alloc_mem(void);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_init_mem(int mem);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_free_mem(int mem);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_checkout(void);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_release(int mem);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_incref(void);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_decref(void);
+casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_SZ_RES 1
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_SZ_IW 0
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_SZ_W 0
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_checkout(void);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_release(int mem);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_incref(void);
+void parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_W 0
+int parkourbot_e_guard_liftoff_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_liftoff_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_e_guard_liftoff_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_e_guard_liftoff_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_e_guard_liftoff_stance_slip_neg_jac_checkout(void);
+void parkourbot_e_guard_liftoff_stance_slip_neg_jac_release(int mem);
+void parkourbot_e_guard_liftoff_stance_slip_neg_jac_incref(void);
+void parkourbot_e_guard_liftoff_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_e_guard_liftoff_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_e_guard_liftoff_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_e_guard_liftoff_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_liftoff_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_liftoff_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_liftoff_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_e_guard_liftoff_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_e_guard_liftoff_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_e_guard_liftoff_stance_slip_neg_jac_SZ_W 0
+int parkourbot_e_reset_liftoff_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_stance_slip_neg_alloc_mem(void);
+int parkourbot_e_reset_liftoff_stance_slip_neg_init_mem(int mem);
+void parkourbot_e_reset_liftoff_stance_slip_neg_free_mem(int mem);
+int parkourbot_e_reset_liftoff_stance_slip_neg_checkout(void);
+void parkourbot_e_reset_liftoff_stance_slip_neg_release(int mem);
+void parkourbot_e_reset_liftoff_stance_slip_neg_incref(void);
+void parkourbot_e_reset_liftoff_stance_slip_neg_decref(void);
+casadi_int parkourbot_e_reset_liftoff_stance_slip_neg_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_stance_slip_neg_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_stance_slip_neg_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_stance_slip_neg_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_stance_slip_neg_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_stance_slip_neg_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_stance_slip_neg_SZ_RES 1
+#define parkourbot_e_reset_liftoff_stance_slip_neg_SZ_IW 0
+#define parkourbot_e_reset_liftoff_stance_slip_neg_SZ_W 0
+int parkourbot_e_reset_liftoff_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_e_reset_liftoff_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_e_reset_liftoff_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_e_reset_liftoff_stance_slip_neg_jac_checkout(void);
+void parkourbot_e_reset_liftoff_stance_slip_neg_jac_release(int mem);
+void parkourbot_e_reset_liftoff_stance_slip_neg_jac_incref(void);
+void parkourbot_e_reset_liftoff_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_e_reset_liftoff_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_e_reset_liftoff_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_e_reset_liftoff_stance_slip_neg_jac_SZ_W 0
+int parkourbot_e_guard_liftoff_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_liftoff_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_e_guard_liftoff_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_e_guard_liftoff_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_e_guard_liftoff_stance_slip_pos_jac_checkout(void);
+void parkourbot_e_guard_liftoff_stance_slip_pos_jac_release(int mem);
+void parkourbot_e_guard_liftoff_stance_slip_pos_jac_incref(void);
+void parkourbot_e_guard_liftoff_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_e_guard_liftoff_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_e_guard_liftoff_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_e_guard_liftoff_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_liftoff_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_liftoff_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_liftoff_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_e_guard_liftoff_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_e_guard_liftoff_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_e_guard_liftoff_stance_slip_pos_jac_SZ_W 0
+int parkourbot_e_reset_liftoff_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_stance_slip_pos_alloc_mem(void);
+int parkourbot_e_reset_liftoff_stance_slip_pos_init_mem(int mem);
+void parkourbot_e_reset_liftoff_stance_slip_pos_free_mem(int mem);
+int parkourbot_e_reset_liftoff_stance_slip_pos_checkout(void);
+void parkourbot_e_reset_liftoff_stance_slip_pos_release(int mem);
+void parkourbot_e_reset_liftoff_stance_slip_pos_incref(void);
+void parkourbot_e_reset_liftoff_stance_slip_pos_decref(void);
+casadi_int parkourbot_e_reset_liftoff_stance_slip_pos_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_stance_slip_pos_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_stance_slip_pos_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_stance_slip_pos_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_stance_slip_pos_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_stance_slip_pos_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_stance_slip_pos_SZ_RES 1
+#define parkourbot_e_reset_liftoff_stance_slip_pos_SZ_IW 0
+#define parkourbot_e_reset_liftoff_stance_slip_pos_SZ_W 0
+int parkourbot_e_reset_liftoff_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_e_reset_liftoff_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_e_reset_liftoff_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_e_reset_liftoff_stance_slip_pos_jac_checkout(void);
+void parkourbot_e_reset_liftoff_stance_slip_pos_jac_release(int mem);
+void parkourbot_e_reset_liftoff_stance_slip_pos_jac_incref(void);
+void parkourbot_e_reset_liftoff_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_e_reset_liftoff_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_e_reset_liftoff_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_e_reset_liftoff_stance_slip_pos_jac_SZ_W 0
 int parkourbot_e_guard_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_e_guard_liftoff_unloaded_jac_alloc_mem(void);
 int parkourbot_e_guard_liftoff_unloaded_jac_init_mem(int mem);
@@ -626,6 +1340,594 @@ int parkourbot_e_reset_liftoff_unloaded_jac_work_bytes(casadi_int *sz_arg, casad
 #define parkourbot_e_reset_liftoff_unloaded_jac_SZ_RES 1
 #define parkourbot_e_reset_liftoff_unloaded_jac_SZ_IW 0
 #define parkourbot_e_reset_liftoff_unloaded_jac_SZ_W 0
+int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_checkout(void);
+void parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_release(int mem);
+void parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_incref(void);
+void parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac_SZ_W 0
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_alloc_mem(void);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_init_mem(int mem);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_free_mem(int mem);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_checkout(void);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_release(int mem);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_incref(void);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_decref(void);
+casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_SZ_RES 1
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_SZ_IW 0
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_SZ_W 0
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_checkout(void);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_release(int mem);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_incref(void);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac_SZ_W 0
+int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_checkout(void);
+void parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_release(int mem);
+void parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_incref(void);
+void parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac_SZ_W 0
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_alloc_mem(void);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_init_mem(int mem);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_free_mem(int mem);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_checkout(void);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_release(int mem);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_incref(void);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_decref(void);
+casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_SZ_RES 1
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_SZ_IW 0
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_SZ_W 0
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_checkout(void);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_release(int mem);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_incref(void);
+void parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac_SZ_W 0
+int parkourbot_e_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_stance_slip_neg_begins_jac_alloc_mem(void);
+int parkourbot_e_guard_stance_slip_neg_begins_jac_init_mem(int mem);
+void parkourbot_e_guard_stance_slip_neg_begins_jac_free_mem(int mem);
+int parkourbot_e_guard_stance_slip_neg_begins_jac_checkout(void);
+void parkourbot_e_guard_stance_slip_neg_begins_jac_release(int mem);
+void parkourbot_e_guard_stance_slip_neg_begins_jac_incref(void);
+void parkourbot_e_guard_stance_slip_neg_begins_jac_decref(void);
+casadi_int parkourbot_e_guard_stance_slip_neg_begins_jac_n_in(void);
+casadi_int parkourbot_e_guard_stance_slip_neg_begins_jac_n_out(void);
+casadi_real parkourbot_e_guard_stance_slip_neg_begins_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_neg_begins_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_neg_begins_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_neg_begins_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_stance_slip_neg_begins_jac_SZ_ARG 2
+#define parkourbot_e_guard_stance_slip_neg_begins_jac_SZ_RES 1
+#define parkourbot_e_guard_stance_slip_neg_begins_jac_SZ_IW 0
+#define parkourbot_e_guard_stance_slip_neg_begins_jac_SZ_W 0
+int parkourbot_e_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_stance_slip_neg_begins_alloc_mem(void);
+int parkourbot_e_reset_stance_slip_neg_begins_init_mem(int mem);
+void parkourbot_e_reset_stance_slip_neg_begins_free_mem(int mem);
+int parkourbot_e_reset_stance_slip_neg_begins_checkout(void);
+void parkourbot_e_reset_stance_slip_neg_begins_release(int mem);
+void parkourbot_e_reset_stance_slip_neg_begins_incref(void);
+void parkourbot_e_reset_stance_slip_neg_begins_decref(void);
+casadi_int parkourbot_e_reset_stance_slip_neg_begins_n_in(void);
+casadi_int parkourbot_e_reset_stance_slip_neg_begins_n_out(void);
+casadi_real parkourbot_e_reset_stance_slip_neg_begins_default_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_neg_begins_name_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_neg_begins_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_neg_begins_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_neg_begins_sparsity_out(casadi_int i);
+int parkourbot_e_reset_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_stance_slip_neg_begins_SZ_ARG 2
+#define parkourbot_e_reset_stance_slip_neg_begins_SZ_RES 1
+#define parkourbot_e_reset_stance_slip_neg_begins_SZ_IW 0
+#define parkourbot_e_reset_stance_slip_neg_begins_SZ_W 0
+int parkourbot_e_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_stance_slip_neg_begins_jac_alloc_mem(void);
+int parkourbot_e_reset_stance_slip_neg_begins_jac_init_mem(int mem);
+void parkourbot_e_reset_stance_slip_neg_begins_jac_free_mem(int mem);
+int parkourbot_e_reset_stance_slip_neg_begins_jac_checkout(void);
+void parkourbot_e_reset_stance_slip_neg_begins_jac_release(int mem);
+void parkourbot_e_reset_stance_slip_neg_begins_jac_incref(void);
+void parkourbot_e_reset_stance_slip_neg_begins_jac_decref(void);
+casadi_int parkourbot_e_reset_stance_slip_neg_begins_jac_n_in(void);
+casadi_int parkourbot_e_reset_stance_slip_neg_begins_jac_n_out(void);
+casadi_real parkourbot_e_reset_stance_slip_neg_begins_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_neg_begins_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_neg_begins_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_neg_begins_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_neg_begins_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_stance_slip_neg_begins_jac_SZ_ARG 2
+#define parkourbot_e_reset_stance_slip_neg_begins_jac_SZ_RES 1
+#define parkourbot_e_reset_stance_slip_neg_begins_jac_SZ_IW 0
+#define parkourbot_e_reset_stance_slip_neg_begins_jac_SZ_W 0
+int parkourbot_e_guard_stance_slip_neg_inconsistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_alloc_mem(void);
+int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_init_mem(int mem);
+void parkourbot_e_guard_stance_slip_neg_inconsistent_jac_free_mem(int mem);
+int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_checkout(void);
+void parkourbot_e_guard_stance_slip_neg_inconsistent_jac_release(int mem);
+void parkourbot_e_guard_stance_slip_neg_inconsistent_jac_incref(void);
+void parkourbot_e_guard_stance_slip_neg_inconsistent_jac_decref(void);
+casadi_int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_n_in(void);
+casadi_int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_n_out(void);
+casadi_real parkourbot_e_guard_stance_slip_neg_inconsistent_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_neg_inconsistent_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_neg_inconsistent_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_neg_inconsistent_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_neg_inconsistent_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_stance_slip_neg_inconsistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_stance_slip_neg_inconsistent_jac_SZ_ARG 2
+#define parkourbot_e_guard_stance_slip_neg_inconsistent_jac_SZ_RES 1
+#define parkourbot_e_guard_stance_slip_neg_inconsistent_jac_SZ_IW 0
+#define parkourbot_e_guard_stance_slip_neg_inconsistent_jac_SZ_W 0
+int parkourbot_e_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_stance_slip_neg_reverses_jac_alloc_mem(void);
+int parkourbot_e_guard_stance_slip_neg_reverses_jac_init_mem(int mem);
+void parkourbot_e_guard_stance_slip_neg_reverses_jac_free_mem(int mem);
+int parkourbot_e_guard_stance_slip_neg_reverses_jac_checkout(void);
+void parkourbot_e_guard_stance_slip_neg_reverses_jac_release(int mem);
+void parkourbot_e_guard_stance_slip_neg_reverses_jac_incref(void);
+void parkourbot_e_guard_stance_slip_neg_reverses_jac_decref(void);
+casadi_int parkourbot_e_guard_stance_slip_neg_reverses_jac_n_in(void);
+casadi_int parkourbot_e_guard_stance_slip_neg_reverses_jac_n_out(void);
+casadi_real parkourbot_e_guard_stance_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_stance_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_stance_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_stance_slip_neg_reverses_jac_SZ_ARG 2
+#define parkourbot_e_guard_stance_slip_neg_reverses_jac_SZ_RES 1
+#define parkourbot_e_guard_stance_slip_neg_reverses_jac_SZ_IW 0
+#define parkourbot_e_guard_stance_slip_neg_reverses_jac_SZ_W 0
+int parkourbot_e_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_stance_slip_neg_reverses_alloc_mem(void);
+int parkourbot_e_reset_stance_slip_neg_reverses_init_mem(int mem);
+void parkourbot_e_reset_stance_slip_neg_reverses_free_mem(int mem);
+int parkourbot_e_reset_stance_slip_neg_reverses_checkout(void);
+void parkourbot_e_reset_stance_slip_neg_reverses_release(int mem);
+void parkourbot_e_reset_stance_slip_neg_reverses_incref(void);
+void parkourbot_e_reset_stance_slip_neg_reverses_decref(void);
+casadi_int parkourbot_e_reset_stance_slip_neg_reverses_n_in(void);
+casadi_int parkourbot_e_reset_stance_slip_neg_reverses_n_out(void);
+casadi_real parkourbot_e_reset_stance_slip_neg_reverses_default_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_neg_reverses_name_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_neg_reverses_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_neg_reverses_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_neg_reverses_sparsity_out(casadi_int i);
+int parkourbot_e_reset_stance_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_stance_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_stance_slip_neg_reverses_SZ_ARG 2
+#define parkourbot_e_reset_stance_slip_neg_reverses_SZ_RES 1
+#define parkourbot_e_reset_stance_slip_neg_reverses_SZ_IW 0
+#define parkourbot_e_reset_stance_slip_neg_reverses_SZ_W 0
+int parkourbot_e_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_stance_slip_neg_reverses_jac_alloc_mem(void);
+int parkourbot_e_reset_stance_slip_neg_reverses_jac_init_mem(int mem);
+void parkourbot_e_reset_stance_slip_neg_reverses_jac_free_mem(int mem);
+int parkourbot_e_reset_stance_slip_neg_reverses_jac_checkout(void);
+void parkourbot_e_reset_stance_slip_neg_reverses_jac_release(int mem);
+void parkourbot_e_reset_stance_slip_neg_reverses_jac_incref(void);
+void parkourbot_e_reset_stance_slip_neg_reverses_jac_decref(void);
+casadi_int parkourbot_e_reset_stance_slip_neg_reverses_jac_n_in(void);
+casadi_int parkourbot_e_reset_stance_slip_neg_reverses_jac_n_out(void);
+casadi_real parkourbot_e_reset_stance_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_stance_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_stance_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_stance_slip_neg_reverses_jac_SZ_ARG 2
+#define parkourbot_e_reset_stance_slip_neg_reverses_jac_SZ_RES 1
+#define parkourbot_e_reset_stance_slip_neg_reverses_jac_SZ_IW 0
+#define parkourbot_e_reset_stance_slip_neg_reverses_jac_SZ_W 0
+int parkourbot_e_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_stance_slip_neg_sticks_jac_alloc_mem(void);
+int parkourbot_e_guard_stance_slip_neg_sticks_jac_init_mem(int mem);
+void parkourbot_e_guard_stance_slip_neg_sticks_jac_free_mem(int mem);
+int parkourbot_e_guard_stance_slip_neg_sticks_jac_checkout(void);
+void parkourbot_e_guard_stance_slip_neg_sticks_jac_release(int mem);
+void parkourbot_e_guard_stance_slip_neg_sticks_jac_incref(void);
+void parkourbot_e_guard_stance_slip_neg_sticks_jac_decref(void);
+casadi_int parkourbot_e_guard_stance_slip_neg_sticks_jac_n_in(void);
+casadi_int parkourbot_e_guard_stance_slip_neg_sticks_jac_n_out(void);
+casadi_real parkourbot_e_guard_stance_slip_neg_sticks_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_neg_sticks_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_neg_sticks_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_neg_sticks_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_stance_slip_neg_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_stance_slip_neg_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_stance_slip_neg_sticks_jac_SZ_ARG 2
+#define parkourbot_e_guard_stance_slip_neg_sticks_jac_SZ_RES 1
+#define parkourbot_e_guard_stance_slip_neg_sticks_jac_SZ_IW 0
+#define parkourbot_e_guard_stance_slip_neg_sticks_jac_SZ_W 0
+int parkourbot_e_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_stance_slip_neg_sticks_alloc_mem(void);
+int parkourbot_e_reset_stance_slip_neg_sticks_init_mem(int mem);
+void parkourbot_e_reset_stance_slip_neg_sticks_free_mem(int mem);
+int parkourbot_e_reset_stance_slip_neg_sticks_checkout(void);
+void parkourbot_e_reset_stance_slip_neg_sticks_release(int mem);
+void parkourbot_e_reset_stance_slip_neg_sticks_incref(void);
+void parkourbot_e_reset_stance_slip_neg_sticks_decref(void);
+casadi_int parkourbot_e_reset_stance_slip_neg_sticks_n_in(void);
+casadi_int parkourbot_e_reset_stance_slip_neg_sticks_n_out(void);
+casadi_real parkourbot_e_reset_stance_slip_neg_sticks_default_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_neg_sticks_name_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_neg_sticks_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_neg_sticks_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_neg_sticks_sparsity_out(casadi_int i);
+int parkourbot_e_reset_stance_slip_neg_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_stance_slip_neg_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_stance_slip_neg_sticks_SZ_ARG 2
+#define parkourbot_e_reset_stance_slip_neg_sticks_SZ_RES 1
+#define parkourbot_e_reset_stance_slip_neg_sticks_SZ_IW 0
+#define parkourbot_e_reset_stance_slip_neg_sticks_SZ_W 0
+int parkourbot_e_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_stance_slip_neg_sticks_jac_alloc_mem(void);
+int parkourbot_e_reset_stance_slip_neg_sticks_jac_init_mem(int mem);
+void parkourbot_e_reset_stance_slip_neg_sticks_jac_free_mem(int mem);
+int parkourbot_e_reset_stance_slip_neg_sticks_jac_checkout(void);
+void parkourbot_e_reset_stance_slip_neg_sticks_jac_release(int mem);
+void parkourbot_e_reset_stance_slip_neg_sticks_jac_incref(void);
+void parkourbot_e_reset_stance_slip_neg_sticks_jac_decref(void);
+casadi_int parkourbot_e_reset_stance_slip_neg_sticks_jac_n_in(void);
+casadi_int parkourbot_e_reset_stance_slip_neg_sticks_jac_n_out(void);
+casadi_real parkourbot_e_reset_stance_slip_neg_sticks_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_neg_sticks_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_neg_sticks_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_neg_sticks_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_stance_slip_neg_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_stance_slip_neg_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_stance_slip_neg_sticks_jac_SZ_ARG 2
+#define parkourbot_e_reset_stance_slip_neg_sticks_jac_SZ_RES 1
+#define parkourbot_e_reset_stance_slip_neg_sticks_jac_SZ_IW 0
+#define parkourbot_e_reset_stance_slip_neg_sticks_jac_SZ_W 0
+int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void);
+int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_init_mem(int mem);
+void parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_free_mem(int mem);
+int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_checkout(void);
+void parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_release(int mem);
+void parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_incref(void);
+void parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_decref(void);
+casadi_int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_n_in(void);
+casadi_int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_n_out(void);
+casadi_real parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_SZ_ARG 2
+#define parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_SZ_RES 1
+#define parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_SZ_IW 0
+#define parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac_SZ_W 0
+int parkourbot_e_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_stance_slip_pos_begins_jac_alloc_mem(void);
+int parkourbot_e_guard_stance_slip_pos_begins_jac_init_mem(int mem);
+void parkourbot_e_guard_stance_slip_pos_begins_jac_free_mem(int mem);
+int parkourbot_e_guard_stance_slip_pos_begins_jac_checkout(void);
+void parkourbot_e_guard_stance_slip_pos_begins_jac_release(int mem);
+void parkourbot_e_guard_stance_slip_pos_begins_jac_incref(void);
+void parkourbot_e_guard_stance_slip_pos_begins_jac_decref(void);
+casadi_int parkourbot_e_guard_stance_slip_pos_begins_jac_n_in(void);
+casadi_int parkourbot_e_guard_stance_slip_pos_begins_jac_n_out(void);
+casadi_real parkourbot_e_guard_stance_slip_pos_begins_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_pos_begins_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_pos_begins_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_pos_begins_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_pos_begins_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_stance_slip_pos_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_stance_slip_pos_begins_jac_SZ_ARG 2
+#define parkourbot_e_guard_stance_slip_pos_begins_jac_SZ_RES 1
+#define parkourbot_e_guard_stance_slip_pos_begins_jac_SZ_IW 0
+#define parkourbot_e_guard_stance_slip_pos_begins_jac_SZ_W 0
+int parkourbot_e_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_stance_slip_pos_begins_alloc_mem(void);
+int parkourbot_e_reset_stance_slip_pos_begins_init_mem(int mem);
+void parkourbot_e_reset_stance_slip_pos_begins_free_mem(int mem);
+int parkourbot_e_reset_stance_slip_pos_begins_checkout(void);
+void parkourbot_e_reset_stance_slip_pos_begins_release(int mem);
+void parkourbot_e_reset_stance_slip_pos_begins_incref(void);
+void parkourbot_e_reset_stance_slip_pos_begins_decref(void);
+casadi_int parkourbot_e_reset_stance_slip_pos_begins_n_in(void);
+casadi_int parkourbot_e_reset_stance_slip_pos_begins_n_out(void);
+casadi_real parkourbot_e_reset_stance_slip_pos_begins_default_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_pos_begins_name_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_pos_begins_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_pos_begins_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_pos_begins_sparsity_out(casadi_int i);
+int parkourbot_e_reset_stance_slip_pos_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_stance_slip_pos_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_stance_slip_pos_begins_SZ_ARG 2
+#define parkourbot_e_reset_stance_slip_pos_begins_SZ_RES 1
+#define parkourbot_e_reset_stance_slip_pos_begins_SZ_IW 0
+#define parkourbot_e_reset_stance_slip_pos_begins_SZ_W 0
+int parkourbot_e_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_stance_slip_pos_begins_jac_alloc_mem(void);
+int parkourbot_e_reset_stance_slip_pos_begins_jac_init_mem(int mem);
+void parkourbot_e_reset_stance_slip_pos_begins_jac_free_mem(int mem);
+int parkourbot_e_reset_stance_slip_pos_begins_jac_checkout(void);
+void parkourbot_e_reset_stance_slip_pos_begins_jac_release(int mem);
+void parkourbot_e_reset_stance_slip_pos_begins_jac_incref(void);
+void parkourbot_e_reset_stance_slip_pos_begins_jac_decref(void);
+casadi_int parkourbot_e_reset_stance_slip_pos_begins_jac_n_in(void);
+casadi_int parkourbot_e_reset_stance_slip_pos_begins_jac_n_out(void);
+casadi_real parkourbot_e_reset_stance_slip_pos_begins_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_pos_begins_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_pos_begins_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_pos_begins_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_pos_begins_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_stance_slip_pos_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_stance_slip_pos_begins_jac_SZ_ARG 2
+#define parkourbot_e_reset_stance_slip_pos_begins_jac_SZ_RES 1
+#define parkourbot_e_reset_stance_slip_pos_begins_jac_SZ_IW 0
+#define parkourbot_e_reset_stance_slip_pos_begins_jac_SZ_W 0
+int parkourbot_e_guard_stance_slip_pos_inconsistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_alloc_mem(void);
+int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_init_mem(int mem);
+void parkourbot_e_guard_stance_slip_pos_inconsistent_jac_free_mem(int mem);
+int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_checkout(void);
+void parkourbot_e_guard_stance_slip_pos_inconsistent_jac_release(int mem);
+void parkourbot_e_guard_stance_slip_pos_inconsistent_jac_incref(void);
+void parkourbot_e_guard_stance_slip_pos_inconsistent_jac_decref(void);
+casadi_int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_n_in(void);
+casadi_int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_n_out(void);
+casadi_real parkourbot_e_guard_stance_slip_pos_inconsistent_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_pos_inconsistent_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_pos_inconsistent_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_pos_inconsistent_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_pos_inconsistent_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_stance_slip_pos_inconsistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_stance_slip_pos_inconsistent_jac_SZ_ARG 2
+#define parkourbot_e_guard_stance_slip_pos_inconsistent_jac_SZ_RES 1
+#define parkourbot_e_guard_stance_slip_pos_inconsistent_jac_SZ_IW 0
+#define parkourbot_e_guard_stance_slip_pos_inconsistent_jac_SZ_W 0
+int parkourbot_e_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_stance_slip_pos_reverses_jac_alloc_mem(void);
+int parkourbot_e_guard_stance_slip_pos_reverses_jac_init_mem(int mem);
+void parkourbot_e_guard_stance_slip_pos_reverses_jac_free_mem(int mem);
+int parkourbot_e_guard_stance_slip_pos_reverses_jac_checkout(void);
+void parkourbot_e_guard_stance_slip_pos_reverses_jac_release(int mem);
+void parkourbot_e_guard_stance_slip_pos_reverses_jac_incref(void);
+void parkourbot_e_guard_stance_slip_pos_reverses_jac_decref(void);
+casadi_int parkourbot_e_guard_stance_slip_pos_reverses_jac_n_in(void);
+casadi_int parkourbot_e_guard_stance_slip_pos_reverses_jac_n_out(void);
+casadi_real parkourbot_e_guard_stance_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_stance_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_stance_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_stance_slip_pos_reverses_jac_SZ_ARG 2
+#define parkourbot_e_guard_stance_slip_pos_reverses_jac_SZ_RES 1
+#define parkourbot_e_guard_stance_slip_pos_reverses_jac_SZ_IW 0
+#define parkourbot_e_guard_stance_slip_pos_reverses_jac_SZ_W 0
+int parkourbot_e_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_stance_slip_pos_reverses_alloc_mem(void);
+int parkourbot_e_reset_stance_slip_pos_reverses_init_mem(int mem);
+void parkourbot_e_reset_stance_slip_pos_reverses_free_mem(int mem);
+int parkourbot_e_reset_stance_slip_pos_reverses_checkout(void);
+void parkourbot_e_reset_stance_slip_pos_reverses_release(int mem);
+void parkourbot_e_reset_stance_slip_pos_reverses_incref(void);
+void parkourbot_e_reset_stance_slip_pos_reverses_decref(void);
+casadi_int parkourbot_e_reset_stance_slip_pos_reverses_n_in(void);
+casadi_int parkourbot_e_reset_stance_slip_pos_reverses_n_out(void);
+casadi_real parkourbot_e_reset_stance_slip_pos_reverses_default_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_pos_reverses_name_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_pos_reverses_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_pos_reverses_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_pos_reverses_sparsity_out(casadi_int i);
+int parkourbot_e_reset_stance_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_stance_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_stance_slip_pos_reverses_SZ_ARG 2
+#define parkourbot_e_reset_stance_slip_pos_reverses_SZ_RES 1
+#define parkourbot_e_reset_stance_slip_pos_reverses_SZ_IW 0
+#define parkourbot_e_reset_stance_slip_pos_reverses_SZ_W 0
+int parkourbot_e_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_stance_slip_pos_reverses_jac_alloc_mem(void);
+int parkourbot_e_reset_stance_slip_pos_reverses_jac_init_mem(int mem);
+void parkourbot_e_reset_stance_slip_pos_reverses_jac_free_mem(int mem);
+int parkourbot_e_reset_stance_slip_pos_reverses_jac_checkout(void);
+void parkourbot_e_reset_stance_slip_pos_reverses_jac_release(int mem);
+void parkourbot_e_reset_stance_slip_pos_reverses_jac_incref(void);
+void parkourbot_e_reset_stance_slip_pos_reverses_jac_decref(void);
+casadi_int parkourbot_e_reset_stance_slip_pos_reverses_jac_n_in(void);
+casadi_int parkourbot_e_reset_stance_slip_pos_reverses_jac_n_out(void);
+casadi_real parkourbot_e_reset_stance_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_stance_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_stance_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_stance_slip_pos_reverses_jac_SZ_ARG 2
+#define parkourbot_e_reset_stance_slip_pos_reverses_jac_SZ_RES 1
+#define parkourbot_e_reset_stance_slip_pos_reverses_jac_SZ_IW 0
+#define parkourbot_e_reset_stance_slip_pos_reverses_jac_SZ_W 0
+int parkourbot_e_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_stance_slip_pos_sticks_jac_alloc_mem(void);
+int parkourbot_e_guard_stance_slip_pos_sticks_jac_init_mem(int mem);
+void parkourbot_e_guard_stance_slip_pos_sticks_jac_free_mem(int mem);
+int parkourbot_e_guard_stance_slip_pos_sticks_jac_checkout(void);
+void parkourbot_e_guard_stance_slip_pos_sticks_jac_release(int mem);
+void parkourbot_e_guard_stance_slip_pos_sticks_jac_incref(void);
+void parkourbot_e_guard_stance_slip_pos_sticks_jac_decref(void);
+casadi_int parkourbot_e_guard_stance_slip_pos_sticks_jac_n_in(void);
+casadi_int parkourbot_e_guard_stance_slip_pos_sticks_jac_n_out(void);
+casadi_real parkourbot_e_guard_stance_slip_pos_sticks_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_pos_sticks_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_pos_sticks_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_pos_sticks_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_stance_slip_pos_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_stance_slip_pos_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_stance_slip_pos_sticks_jac_SZ_ARG 2
+#define parkourbot_e_guard_stance_slip_pos_sticks_jac_SZ_RES 1
+#define parkourbot_e_guard_stance_slip_pos_sticks_jac_SZ_IW 0
+#define parkourbot_e_guard_stance_slip_pos_sticks_jac_SZ_W 0
+int parkourbot_e_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_stance_slip_pos_sticks_alloc_mem(void);
+int parkourbot_e_reset_stance_slip_pos_sticks_init_mem(int mem);
+void parkourbot_e_reset_stance_slip_pos_sticks_free_mem(int mem);
+int parkourbot_e_reset_stance_slip_pos_sticks_checkout(void);
+void parkourbot_e_reset_stance_slip_pos_sticks_release(int mem);
+void parkourbot_e_reset_stance_slip_pos_sticks_incref(void);
+void parkourbot_e_reset_stance_slip_pos_sticks_decref(void);
+casadi_int parkourbot_e_reset_stance_slip_pos_sticks_n_in(void);
+casadi_int parkourbot_e_reset_stance_slip_pos_sticks_n_out(void);
+casadi_real parkourbot_e_reset_stance_slip_pos_sticks_default_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_pos_sticks_name_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_pos_sticks_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_pos_sticks_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_pos_sticks_sparsity_out(casadi_int i);
+int parkourbot_e_reset_stance_slip_pos_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_stance_slip_pos_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_stance_slip_pos_sticks_SZ_ARG 2
+#define parkourbot_e_reset_stance_slip_pos_sticks_SZ_RES 1
+#define parkourbot_e_reset_stance_slip_pos_sticks_SZ_IW 0
+#define parkourbot_e_reset_stance_slip_pos_sticks_SZ_W 0
+int parkourbot_e_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_reset_stance_slip_pos_sticks_jac_alloc_mem(void);
+int parkourbot_e_reset_stance_slip_pos_sticks_jac_init_mem(int mem);
+void parkourbot_e_reset_stance_slip_pos_sticks_jac_free_mem(int mem);
+int parkourbot_e_reset_stance_slip_pos_sticks_jac_checkout(void);
+void parkourbot_e_reset_stance_slip_pos_sticks_jac_release(int mem);
+void parkourbot_e_reset_stance_slip_pos_sticks_jac_incref(void);
+void parkourbot_e_reset_stance_slip_pos_sticks_jac_decref(void);
+casadi_int parkourbot_e_reset_stance_slip_pos_sticks_jac_n_in(void);
+casadi_int parkourbot_e_reset_stance_slip_pos_sticks_jac_n_out(void);
+casadi_real parkourbot_e_reset_stance_slip_pos_sticks_jac_default_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_pos_sticks_jac_name_in(casadi_int i);
+const char* parkourbot_e_reset_stance_slip_pos_sticks_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_pos_sticks_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_reset_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i);
+int parkourbot_e_reset_stance_slip_pos_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_reset_stance_slip_pos_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_reset_stance_slip_pos_sticks_jac_SZ_ARG 2
+#define parkourbot_e_reset_stance_slip_pos_sticks_jac_SZ_RES 1
+#define parkourbot_e_reset_stance_slip_pos_sticks_jac_SZ_IW 0
+#define parkourbot_e_reset_stance_slip_pos_sticks_jac_SZ_W 0
+int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void);
+int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_init_mem(int mem);
+void parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_free_mem(int mem);
+int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_checkout(void);
+void parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_release(int mem);
+void parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_incref(void);
+void parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_decref(void);
+casadi_int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_n_in(void);
+casadi_int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_n_out(void);
+casadi_real parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_default_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_name_in(casadi_int i);
+const char* parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_out(casadi_int i);
+int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_SZ_ARG 2
+#define parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_SZ_RES 1
+#define parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_SZ_IW 0
+#define parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac_SZ_W 0
 int parkourbot_e_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_e_guard_touchdown_jac_alloc_mem(void);
 int parkourbot_e_guard_touchdown_jac_init_mem(int mem);

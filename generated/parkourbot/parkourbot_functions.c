@@ -32,10 +32,60 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f100 CASADI_PREFIX(f100)
+#define casadi_f101 CASADI_PREFIX(f101)
+#define casadi_f102 CASADI_PREFIX(f102)
+#define casadi_f103 CASADI_PREFIX(f103)
+#define casadi_f104 CASADI_PREFIX(f104)
+#define casadi_f105 CASADI_PREFIX(f105)
+#define casadi_f106 CASADI_PREFIX(f106)
+#define casadi_f107 CASADI_PREFIX(f107)
+#define casadi_f108 CASADI_PREFIX(f108)
+#define casadi_f109 CASADI_PREFIX(f109)
 #define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f110 CASADI_PREFIX(f110)
+#define casadi_f111 CASADI_PREFIX(f111)
+#define casadi_f112 CASADI_PREFIX(f112)
+#define casadi_f113 CASADI_PREFIX(f113)
+#define casadi_f114 CASADI_PREFIX(f114)
+#define casadi_f115 CASADI_PREFIX(f115)
+#define casadi_f116 CASADI_PREFIX(f116)
+#define casadi_f117 CASADI_PREFIX(f117)
+#define casadi_f118 CASADI_PREFIX(f118)
+#define casadi_f119 CASADI_PREFIX(f119)
 #define casadi_f12 CASADI_PREFIX(f12)
+#define casadi_f120 CASADI_PREFIX(f120)
+#define casadi_f121 CASADI_PREFIX(f121)
+#define casadi_f122 CASADI_PREFIX(f122)
+#define casadi_f123 CASADI_PREFIX(f123)
+#define casadi_f124 CASADI_PREFIX(f124)
+#define casadi_f125 CASADI_PREFIX(f125)
+#define casadi_f126 CASADI_PREFIX(f126)
+#define casadi_f127 CASADI_PREFIX(f127)
+#define casadi_f128 CASADI_PREFIX(f128)
+#define casadi_f129 CASADI_PREFIX(f129)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f130 CASADI_PREFIX(f130)
+#define casadi_f131 CASADI_PREFIX(f131)
+#define casadi_f132 CASADI_PREFIX(f132)
+#define casadi_f133 CASADI_PREFIX(f133)
+#define casadi_f134 CASADI_PREFIX(f134)
+#define casadi_f135 CASADI_PREFIX(f135)
+#define casadi_f136 CASADI_PREFIX(f136)
+#define casadi_f137 CASADI_PREFIX(f137)
+#define casadi_f138 CASADI_PREFIX(f138)
+#define casadi_f139 CASADI_PREFIX(f139)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f140 CASADI_PREFIX(f140)
+#define casadi_f141 CASADI_PREFIX(f141)
+#define casadi_f142 CASADI_PREFIX(f142)
+#define casadi_f143 CASADI_PREFIX(f143)
+#define casadi_f144 CASADI_PREFIX(f144)
+#define casadi_f145 CASADI_PREFIX(f145)
+#define casadi_f146 CASADI_PREFIX(f146)
+#define casadi_f147 CASADI_PREFIX(f147)
+#define casadi_f148 CASADI_PREFIX(f148)
+#define casadi_f149 CASADI_PREFIX(f149)
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
@@ -77,10 +127,59 @@ extern "C" {
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f50 CASADI_PREFIX(f50)
 #define casadi_f51 CASADI_PREFIX(f51)
+#define casadi_f52 CASADI_PREFIX(f52)
+#define casadi_f53 CASADI_PREFIX(f53)
+#define casadi_f54 CASADI_PREFIX(f54)
+#define casadi_f55 CASADI_PREFIX(f55)
+#define casadi_f56 CASADI_PREFIX(f56)
+#define casadi_f57 CASADI_PREFIX(f57)
+#define casadi_f58 CASADI_PREFIX(f58)
+#define casadi_f59 CASADI_PREFIX(f59)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f60 CASADI_PREFIX(f60)
+#define casadi_f61 CASADI_PREFIX(f61)
+#define casadi_f62 CASADI_PREFIX(f62)
+#define casadi_f63 CASADI_PREFIX(f63)
+#define casadi_f64 CASADI_PREFIX(f64)
+#define casadi_f65 CASADI_PREFIX(f65)
+#define casadi_f66 CASADI_PREFIX(f66)
+#define casadi_f67 CASADI_PREFIX(f67)
+#define casadi_f68 CASADI_PREFIX(f68)
+#define casadi_f69 CASADI_PREFIX(f69)
 #define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f70 CASADI_PREFIX(f70)
+#define casadi_f71 CASADI_PREFIX(f71)
+#define casadi_f72 CASADI_PREFIX(f72)
+#define casadi_f73 CASADI_PREFIX(f73)
+#define casadi_f74 CASADI_PREFIX(f74)
+#define casadi_f75 CASADI_PREFIX(f75)
+#define casadi_f76 CASADI_PREFIX(f76)
+#define casadi_f77 CASADI_PREFIX(f77)
+#define casadi_f78 CASADI_PREFIX(f78)
+#define casadi_f79 CASADI_PREFIX(f79)
 #define casadi_f8 CASADI_PREFIX(f8)
+#define casadi_f80 CASADI_PREFIX(f80)
+#define casadi_f81 CASADI_PREFIX(f81)
+#define casadi_f82 CASADI_PREFIX(f82)
+#define casadi_f83 CASADI_PREFIX(f83)
+#define casadi_f84 CASADI_PREFIX(f84)
+#define casadi_f85 CASADI_PREFIX(f85)
+#define casadi_f86 CASADI_PREFIX(f86)
+#define casadi_f87 CASADI_PREFIX(f87)
+#define casadi_f88 CASADI_PREFIX(f88)
+#define casadi_f89 CASADI_PREFIX(f89)
 #define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_f90 CASADI_PREFIX(f90)
+#define casadi_f91 CASADI_PREFIX(f91)
+#define casadi_f92 CASADI_PREFIX(f92)
+#define casadi_f93 CASADI_PREFIX(f93)
+#define casadi_f94 CASADI_PREFIX(f94)
+#define casadi_f95 CASADI_PREFIX(f95)
+#define casadi_f96 CASADI_PREFIX(f96)
+#define casadi_f97 CASADI_PREFIX(f97)
+#define casadi_f98 CASADI_PREFIX(f98)
+#define casadi_f99 CASADI_PREFIX(f99)
+#define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
@@ -91,7 +190,13 @@ extern "C" {
 #define casadi_s15 CASADI_PREFIX(s15)
 #define casadi_s16 CASADI_PREFIX(s16)
 #define casadi_s17 CASADI_PREFIX(s17)
+#define casadi_s18 CASADI_PREFIX(s18)
+#define casadi_s19 CASADI_PREFIX(s19)
 #define casadi_s2 CASADI_PREFIX(s2)
+#define casadi_s20 CASADI_PREFIX(s20)
+#define casadi_s21 CASADI_PREFIX(s21)
+#define casadi_s22 CASADI_PREFIX(s22)
+#define casadi_s23 CASADI_PREFIX(s23)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
@@ -99,6 +204,7 @@ extern "C" {
 #define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_s9 CASADI_PREFIX(s9)
+#define casadi_sign CASADI_PREFIX(sign)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -118,39 +224,70 @@ extern "C" {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-static const casadi_int casadi_s0[3] = {12, 1, 1};
+casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
+
+casadi_real casadi_fmin(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x<y ? x : y;
+#else
+  return fmin(x, y);
+#endif
+}
+
+static const casadi_int casadi_s0[3] = {13, 1, 1};
 static const casadi_int casadi_s1[3] = {5, 1, 1};
 static const casadi_int casadi_s2[3] = {4, 1, 1};
 static const casadi_int casadi_s3[3] = {2, 1, 1};
 static const casadi_int casadi_s4[3] = {6, 1, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 static const casadi_int casadi_s6[3] = {2, 2, 1};
-static const casadi_int casadi_s7[3] = {9, 1, 1};
+static const casadi_int casadi_s7[3] = {10, 1, 1};
 static const casadi_int casadi_s8[10] = 
   {1, 6, 0, 1, 1, 1, 1, 1,
   1, 0};
-static const casadi_int casadi_s9[8] = {1, 4, 0, 1, 1, 1, 1, 0};
-static const casadi_int casadi_s10[11] = 
+static const casadi_int casadi_s9[13] = 
+  {1, 6, 0, 1, 2, 2, 2, 3,
+  4, 0, 0, 0, 0};
+static const casadi_int casadi_s10[8] = {1, 4, 0, 1, 1, 1, 1, 0};
+static const casadi_int casadi_s11[11] = 
   {1, 6, 0, 1, 1, 2, 2, 2,
   2, 0, 0};
-static const casadi_int casadi_s11[13] = 
+static const casadi_int casadi_s12[3] = {1, 6, 1};
+static const casadi_int casadi_s13[13] = 
   {1, 6, 0, 1, 2, 3, 4, 4,
   4, 0, 0, 0, 0};
-static const casadi_int casadi_s12[9] = 
+static const casadi_int casadi_s14[3] = {3, 1, 1};
+static const casadi_int casadi_s15[9] = 
   {1, 4, 0, 1, 1, 1, 2, 0,
   0};
-static const casadi_int casadi_s13[23] = 
+static const casadi_int casadi_s16[23] = 
   {4, 6, 0, 4, 8, 10, 12, 13,
   14, 0, 1, 2, 3, 0, 1, 2,
   3, 2, 3, 2, 3, 0, 1};
-static const casadi_int casadi_s14[14] = 
+static const casadi_int casadi_s17[13] = 
+  {4, 6, 0, 1, 2, 3, 4, 4,
+  4, 0, 1, 2, 3};
+static const casadi_int casadi_s18[25] = 
+  {6, 6, 0, 4, 8, 10, 12, 14,
+  16, 0, 1, 2, 3, 0, 1, 2,
+  3, 2, 3, 2, 3, 0, 4, 1,
+  5};
+static const casadi_int casadi_s19[15] = 
+  {6, 6, 0, 1, 2, 3, 4, 5,
+  6, 0, 1, 2, 3, 4, 5};
+static const casadi_int casadi_s20[31] = 
+  {6, 6, 0, 4, 8, 10, 12, 17,
+  22, 0, 1, 2, 3, 0, 1, 2,
+  3, 2, 3, 2, 3, 0, 1, 2,
+  3, 4, 0, 1, 2, 3, 5};
+static const casadi_int casadi_s21[14] = 
   {6, 4, 0, 0, 1, 3, 7, 5,
   2, 3, 1, 2, 3, 5};
-static const casadi_int casadi_s15[3] = {3, 1, 1};
-static const casadi_int casadi_s16[3] = {8, 1, 1};
-static const casadi_int casadi_s17[8] = {6, 1, 0, 4, 0, 1, 2, 3};
+static const casadi_int casadi_s22[3] = {8, 1, 1};
+static const casadi_int casadi_s23[8] = {6, 1, 0, 4, 0, 1, 2, 3};
 
-/* parkourbot_drawing_geometry:(p[12])->(geometry[5]) */
+/* parkourbot_drawing_geometry:(p[13])->(geometry[5]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -259,7 +396,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_drawing_geometry_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_flight_base:(x[4],p[12])->(base[4]) */
+/* parkourbot_flight_base:(x[4],p[13])->(base[4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -363,7 +500,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_base_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_flight_bias:(x[4],p[12])->(h[2]) */
+/* parkourbot_flight_bias:(x[4],p[13])->(h[2]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -465,7 +602,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_bias_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_flight_drawing:(x[4],p[12])->(points[6]) */
+/* parkourbot_flight_drawing:(x[4],p[13])->(points[6]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -580,7 +717,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_drawing_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_flight_energy:(x[4],p[12])->(E) */
+/* parkourbot_flight_energy:(x[4],p[13])->(E) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -692,7 +829,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_energy_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_flight_kinematics:(x[4],p[12])->(bodies[6]) */
+/* parkourbot_flight_kinematics:(x[4],p[13])->(bodies[6]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -799,7 +936,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_kinematics_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_flight_mass_matrix:(x[4],p[12])->(M[2x2]) */
+/* parkourbot_flight_mass_matrix:(x[4],p[13])->(M[2x2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -901,7 +1038,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_mass_matrix_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_flight_max_duration:(p[12])->(T_max) */
+/* parkourbot_flight_max_duration:(p[13])->(T_max) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1002,7 +1139,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_max_duration_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_flight_rhs:(x[4],p[12])->(xdot[4]) */
+/* parkourbot_flight_rhs:(x[4],p[13])->(xdot[4]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1107,7 +1244,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_flight_rhs_nd:(xhat[4],groups[9])->(xhat_dot[4]) */
+/* parkourbot_flight_rhs_nd:(xhat[4],groups[10])->(xhat_dot[4]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1211,7 +1348,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_rhs_nd_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_flight_state_scale:(p[12])->(scale[4]) */
+/* parkourbot_flight_state_scale:(p[13])->(scale[4]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1314,7 +1451,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_flight_state_scale_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_groups_to_params:(groups[9],p[12])->(p_new[12]) */
+/* parkourbot_groups_to_params:(groups[10],p[13])->(p_new[13]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1354,13 +1491,15 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a2*a0);
   a2=(a2*a4);
   if (res[0]!=0) res[0][9]=a2;
-  a2=arg[0]? arg[0][8] : 0;
+  a2=arg[0]? arg[0][9] : 0;
   if (res[0]!=0) res[0][10]=a2;
+  a2=arg[0]? arg[0][8] : 0;
+  if (res[0]!=0) res[0][11]=a2;
   a2=arg[0]? arg[0][6] : 0;
   a3=(a3*a1);
   a3=sqrt(a3);
   a2=(a2/a3);
-  if (res[0]!=0) res[0][11]=a2;
+  if (res[0]!=0) res[0][12]=a2;
   return 0;
 }
 
@@ -1451,7 +1590,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_groups_to_params_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_guard_collapse:(x[6],p[12])->(g) */
+/* parkourbot_guard_collapse:(x[6],p[13])->(g) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
@@ -1553,7 +1692,7 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_guard_collapse_jac:(x[6],p[12])->(dg_dx[1x6,1nz]) */
+/* parkourbot_guard_collapse_jac:(x[6],p[13])->(dg_dx[1x6,1nz]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
@@ -1652,8 +1791,458 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_jac_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_guard_fall_back:(x[4],p[12])->(g) */
+/* parkourbot_guard_collapse_stance_slip_neg:(x[6],p[13])->(g) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=5.0000000000000003e-02;
+  a1=arg[1]? arg[1][1] : 0;
+  a0=(a0*a1);
+  a1=arg[0]? arg[0][0] : 0;
+  a2=arg[0]? arg[0][4] : 0;
+  a1=(a1-a2);
+  a1=casadi_sq(a1);
+  a2=arg[0]? arg[0][1] : 0;
+  a3=arg[0]? arg[0][5] : 0;
+  a2=(a2-a3);
+  a2=casadi_sq(a2);
+  a1=(a1+a2);
+  a1=sqrt(a1);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f14(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_collapse_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_collapse_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_collapse_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_collapse_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_collapse_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_collapse_stance_slip_neg_jac:(x[6],p[13])->(dg_dx[1x6,4nz]) */
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[0]? arg[0][4] : 0;
+  a0=(a0-a1);
+  a1=casadi_sq(a0);
+  a2=arg[0]? arg[0][1] : 0;
+  a3=arg[0]? arg[0][5] : 0;
+  a2=(a2-a3);
+  a3=casadi_sq(a2);
+  a1=(a1+a3);
+  a1=sqrt(a1);
+  a0=(a0/a1);
+  a3=(-a0);
+  if (res[0]!=0) res[0][0]=a3;
+  a2=(a2/a1);
+  a1=(-a2);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f15(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_collapse_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_collapse_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_collapse_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_collapse_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_collapse_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_collapse_stance_slip_pos:(x[6],p[13])->(g) */
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=5.0000000000000003e-02;
+  a1=arg[1]? arg[1][1] : 0;
+  a0=(a0*a1);
+  a1=arg[0]? arg[0][0] : 0;
+  a2=arg[0]? arg[0][4] : 0;
+  a1=(a1-a2);
+  a1=casadi_sq(a1);
+  a2=arg[0]? arg[0][1] : 0;
+  a3=arg[0]? arg[0][5] : 0;
+  a2=(a2-a3);
+  a2=casadi_sq(a2);
+  a1=(a1+a2);
+  a1=sqrt(a1);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f16(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_collapse_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_collapse_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_collapse_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_collapse_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_collapse_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_collapse_stance_slip_pos_jac:(x[6],p[13])->(dg_dx[1x6,4nz]) */
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[0]? arg[0][4] : 0;
+  a0=(a0-a1);
+  a1=casadi_sq(a0);
+  a2=arg[0]? arg[0][1] : 0;
+  a3=arg[0]? arg[0][5] : 0;
+  a2=(a2-a3);
+  a3=casadi_sq(a2);
+  a1=(a1+a3);
+  a1=sqrt(a1);
+  a0=(a0/a1);
+  a3=(-a0);
+  if (res[0]!=0) res[0][0]=a3;
+  a2=(a2/a1);
+  a1=(-a2);
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f17(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_collapse_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_collapse_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_collapse_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_collapse_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_collapse_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_collapse_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_collapse_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_collapse_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_fall_back:(x[4],p[13])->(g) */
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1675,7 +2264,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_alloc_mem(void) {
@@ -1761,8 +2350,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_guard_fall_back_jac:(x[4],p[12])->(dg_dx[1x4,1nz]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_fall_back_jac:(x[4],p[13])->(dg_dx[1x4,1nz]) */
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -1774,7 +2363,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_jac_alloc_mem(void) {
@@ -1839,7 +2428,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_fall_back_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_fall_back_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s9;
+    case 0: return casadi_s10;
     default: return 0;
   }
 }
@@ -1860,8 +2449,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_fall_back_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_guard_liftoff:(x[6],p[12])->(g) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff:(x[6],p[13])->(g) */
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1874,7 +2463,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_alloc_mem(void) {
@@ -1960,8 +2549,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_guard_liftoff_enabled:(x[6],p[12])->(conditions) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff_enabled:(x[6],p[13])->(conditions) */
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -1974,7 +2563,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_enabled_alloc_mem(void) {
@@ -2060,8 +2649,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_enabled_work_bytes(casadi_int 
   return 0;
 }
 
-/* parkourbot_guard_liftoff_jac:(x[6],p[12])->(dg_dx[1x6,1nz]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff_jac:(x[6],p[13])->(dg_dx[1x6,1nz]) */
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)iw;
   (void)w;
@@ -2073,7 +2662,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_jac_alloc_mem(void) {
@@ -2159,8 +2748,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_guard_liftoff_leg_unloaded:(x[6],p[12])->(g) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff_leg_unloaded:(x[6],p[13])->(g) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2179,7 +2768,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_alloc_mem(void) {
@@ -2265,8 +2854,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_work_bytes(casadi
   return 0;
 }
 
-/* parkourbot_guard_liftoff_leg_unloaded_enabled:(x[6],p[12])->(conditions) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff_leg_unloaded_enabled:(x[6],p[13])->(conditions) */
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2279,7 +2868,7 @@ static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f20(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_enabled_alloc_mem(void) {
@@ -2365,8 +2954,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_enabled_work_byte
   return 0;
 }
 
-/* parkourbot_guard_liftoff_leg_unloaded_jac:(x[6],p[12])->(dg_dx[1x6,2nz]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff_leg_unloaded_jac:(x[6],p[13])->(dg_dx[1x6,2nz]) */
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2379,7 +2968,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_jac_alloc_mem(void) {
@@ -2444,7 +3033,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_jac
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s10;
+    case 0: return casadi_s11;
     default: return 0;
   }
 }
@@ -2465,8 +3054,1916 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_jac_work_bytes(ca
   return 0;
 }
 
-/* parkourbot_guard_liftoff_unloaded:(x[6],p[12])->(g) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg:(x[6],p[13])->(g) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
+  a00=arg[1]? arg[1][5] : 0;
+  a01=arg[0]? arg[0][2] : 0;
+  a02=arg[0]? arg[0][0] : 0;
+  a03=arg[0]? arg[0][4] : 0;
+  a02=(a02-a03);
+  a03=(a01*a02);
+  a04=casadi_sq(a02);
+  a05=arg[0]? arg[0][1] : 0;
+  a06=arg[0]? arg[0][5] : 0;
+  a05=(a05-a06);
+  a06=casadi_sq(a05);
+  a07=(a04+a06);
+  a08=sqrt(a07);
+  a03=(a03/a08);
+  a09=arg[0]? arg[0][3] : 0;
+  a10=arg[1]? arg[1][3] : 0;
+  a11=(a10*a02);
+  a12=(a10*a05);
+  a13=arg[1]? arg[1][9] : 0;
+  a14=(a13*a02);
+  a15=(a09*a02);
+  a15=(a15/a07);
+  a01=(a01*a05);
+  a01=(a01/a07);
+  a15=(a15-a01);
+  a01=(a14*a15);
+  a12=(a12+a01);
+  a01=arg[1]? arg[1][6] : 0;
+  a16=(a01*a02);
+  a17=(a16*a15);
+  a17=(a17/a07);
+  a12=(a12+a17);
+  a17=(a00*a05);
+  a18=(a09*a05);
+  a18=(a18/a08);
+  a18=(a03+a18);
+  a17=(a17*a18);
+  a17=(a17/a08);
+  a12=(a12+a17);
+  a17=arg[1]? arg[1][1] : 0;
+  a19=(a10*a17);
+  a20=(a19*a05);
+  a20=(a20/a08);
+  a12=(a12-a20);
+  a20=arg[1]? arg[1][11] : 0;
+  a12=(a12/a20);
+  a11=(a11-a12);
+  a12=(a13*a05);
+  a12=(a12*a15);
+  a11=(a11-a12);
+  a12=(a01*a05);
+  a12=(a12*a15);
+  a12=(a12/a07);
+  a11=(a11-a12);
+  a12=(a00*a02);
+  a18=(a12*a18);
+  a18=(a18/a08);
+  a11=(a11+a18);
+  a19=(a19*a02);
+  a19=(a19/a08);
+  a11=(a11-a19);
+  a12=(a12*a05);
+  a12=(a12/a07);
+  a01=(a01*a04);
+  a19=casadi_sq(a07);
+  a01=(a01/a19);
+  a13=(a13*a04);
+  a13=(a13/a07);
+  a01=(a01+a13);
+  a06=(a00*a06);
+  a06=(a06/a07);
+  a01=(a01+a06);
+  a01=(a01/a20);
+  a16=(a16*a05);
+  a16=(a16/a19);
+  a01=(a01+a16);
+  a14=(a14*a05);
+  a14=(a14/a07);
+  a01=(a01+a14);
+  a12=(a12-a01);
+  a11=(a11/a12);
+  a09=(a09-a11);
+  a05=(a05*a09);
+  a05=(a05/a08);
+  a03=(a03+a05);
+  a00=(a00*a03);
+  a17=(a17-a08);
+  a10=(a10*a17);
+  a00=(a00-a10);
+  if (res[0]!=0) res[0][0]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f26(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled:(x[6],p[13])->(conditions) */
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-1.5000000000000000e+00;
+  a1=arg[1]? arg[1][10] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f27(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=arg[1]? arg[1][5] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=arg[1]? arg[1][3] : 0;
+  a03=arg[0]? arg[0][0] : 0;
+  a04=arg[0]? arg[0][4] : 0;
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=(a02*a01);
+  a06=arg[1]? arg[1][9] : 0;
+  a07=(a06*a03);
+  a08=arg[0]? arg[0][3] : 0;
+  a09=(a08*a03);
+  a10=casadi_sq(a03);
+  a11=casadi_sq(a01);
+  a12=(a10+a11);
+  a09=(a09/a12);
+  a13=arg[0]? arg[0][2] : 0;
+  a14=(a13*a01);
+  a14=(a14/a12);
+  a15=(a09-a14);
+  a16=(a07*a15);
+  a05=(a05+a16);
+  a16=arg[1]? arg[1][6] : 0;
+  a17=(a16*a03);
+  a18=(a17*a15);
+  a18=(a18/a12);
+  a05=(a05+a18);
+  a19=(a00*a01);
+  a20=(a13*a03);
+  a21=sqrt(a12);
+  a20=(a20/a21);
+  a22=(a08*a01);
+  a22=(a22/a21);
+  a23=(a20+a22);
+  a24=(a19*a23);
+  a24=(a24/a21);
+  a05=(a05+a24);
+  a25=arg[1]? arg[1][1] : 0;
+  a25=(a02*a25);
+  a26=(a25*a01);
+  a26=(a26/a21);
+  a05=(a05-a26);
+  a27=arg[1]? arg[1][11] : 0;
+  a05=(a05/a27);
+  a04=(a04-a05);
+  a05=(a06*a01);
+  a28=(a05*a15);
+  a04=(a04-a28);
+  a28=(a16*a01);
+  a29=(a28*a15);
+  a29=(a29/a12);
+  a04=(a04-a29);
+  a30=(a00*a03);
+  a31=(a30*a23);
+  a31=(a31/a21);
+  a04=(a04+a31);
+  a32=(a25*a03);
+  a32=(a32/a21);
+  a04=(a04-a32);
+  a33=(a30*a01);
+  a33=(a33/a12);
+  a34=(a16*a10);
+  a35=casadi_sq(a12);
+  a34=(a34/a35);
+  a10=(a06*a10);
+  a10=(a10/a12);
+  a36=(a34+a10);
+  a11=(a00*a11);
+  a11=(a11/a12);
+  a36=(a36+a11);
+  a36=(a36/a27);
+  a37=(a17*a01);
+  a37=(a37/a35);
+  a36=(a36+a37);
+  a38=(a07*a01);
+  a38=(a38/a12);
+  a36=(a36+a38);
+  a36=(a33-a36);
+  a04=(a04/a36);
+  a39=(a04/a36);
+  a40=(a00/a21);
+  a41=(a01*a40);
+  a39=(a39*a41);
+  a42=(a39/a12);
+  a43=(a01*a42);
+  a44=(a00*a43);
+  a43=(a06*a43);
+  a45=(a39/a35);
+  a46=(a01*a45);
+  a46=(a16*a46);
+  a43=(a43+a46);
+  a44=(a44-a43);
+  a36=(a41/a36);
+  a43=(a36/a21);
+  a46=(a25*a43);
+  a44=(a44+a46);
+  a46=(a23*a43);
+  a46=(a00*a46);
+  a44=(a44-a46);
+  a46=(a36/a27);
+  a47=(a46/a12);
+  a48=(a15*a47);
+  a48=(a16*a48);
+  a44=(a44+a48);
+  a48=(a36/a12);
+  a28=(a28*a48);
+  a05=(a05*a36);
+  a28=(a28+a05);
+  a47=(a17*a47);
+  a28=(a28+a47);
+  a47=(a07*a46);
+  a28=(a28+a47);
+  a47=(a28/a12);
+  a05=(a08*a47);
+  a44=(a44+a05);
+  a05=(a15*a46);
+  a05=(a06*a05);
+  a44=(a44+a05);
+  a05=(a02*a36);
+  a44=(a44-a05);
+  a05=(a03+a03);
+  a49=(a21+a21);
+  a50=(a02/a49);
+  a38=(a38/a12);
+  a38=(a38*a39);
+  a50=(a50+a38);
+  a11=(a11/a12);
+  a27=(a39/a27);
+  a11=(a11*a27);
+  a50=(a50+a11);
+  a10=(a10/a12);
+  a10=(a10*a27);
+  a50=(a50+a10);
+  a10=(a12+a12);
+  a37=(a37/a35);
+  a37=(a37*a39);
+  a34=(a34/a35);
+  a34=(a34*a27);
+  a37=(a37+a34);
+  a10=(a10*a37);
+  a50=(a50+a10);
+  a33=(a33/a12);
+  a33=(a33*a39);
+  a50=(a50-a33);
+  a29=(a29/a12);
+  a29=(a29*a36);
+  a50=(a50-a29);
+  a18=(a18/a12);
+  a18=(a18*a46);
+  a50=(a50-a18);
+  a14=(a14/a12);
+  a14=(a14*a28);
+  a50=(a50+a14);
+  a09=(a09/a12);
+  a09=(a09*a28);
+  a50=(a50-a09);
+  a31=(a31/a21);
+  a31=(a31*a36);
+  a04=(a08-a04);
+  a09=(a01*a04);
+  a09=(a09/a21);
+  a09=(a09/a21);
+  a09=(a09*a00);
+  a32=(a32/a21);
+  a32=(a32*a36);
+  a09=(a09+a32);
+  a31=(a31-a09);
+  a26=(a26/a21);
+  a26=(a26*a46);
+  a31=(a31+a26);
+  a24=(a24/a21);
+  a24=(a24*a46);
+  a31=(a31-a24);
+  a22=(a22/a21);
+  a24=(a46/a21);
+  a19=(a19*a24);
+  a43=(a30*a43);
+  a19=(a19-a43);
+  a22=(a22*a19);
+  a31=(a31-a22);
+  a20=(a20/a21);
+  a22=(a00+a19);
+  a20=(a20*a22);
+  a31=(a31-a20);
+  a31=(a31/a49);
+  a50=(a50+a31);
+  a12=(a27/a12);
+  a31=(a06*a12);
+  a27=(a27/a35);
+  a27=(a16*a27);
+  a31=(a31+a27);
+  a31=(a50-a31);
+  a05=(a05*a31);
+  a44=(a44+a05);
+  a22=(a22/a21);
+  a05=(a13*a22);
+  a44=(a44+a05);
+  if (res[0]!=0) res[0][0]=a44;
+  a04=(a04*a40);
+  a07=(a07*a42);
+  a04=(a04-a07);
+  a17=(a17*a45);
+  a04=(a04-a17);
+  a30=(a30*a42);
+  a04=(a04+a30);
+  a48=(a15*a48);
+  a16=(a16*a48);
+  a04=(a04+a16);
+  a15=(a15*a36);
+  a06=(a06*a15);
+  a04=(a04+a06);
+  a25=(a25*a24);
+  a04=(a04-a25);
+  a19=(a19/a21);
+  a08=(a08*a19);
+  a04=(a04+a08);
+  a23=(a23*a24);
+  a23=(a00*a23);
+  a04=(a04+a23);
+  a13=(a13*a47);
+  a04=(a04-a13);
+  a02=(a02*a46);
+  a04=(a04+a02);
+  a02=(a01+a01);
+  a00=(a00*a12);
+  a50=(a50-a00);
+  a02=(a02*a50);
+  a04=(a04+a02);
+  if (res[0]!=0) res[0][1]=a04;
+  a22=(a03*a22);
+  a02=(a01*a47);
+  a22=(a22-a02);
+  if (res[0]!=0) res[0][2]=a22;
+  a01=(a01*a19);
+  a41=(a41+a01);
+  a03=(a03*a47);
+  a41=(a41+a03);
+  if (res[0]!=0) res[0][3]=a41;
+  a44=(-a44);
+  if (res[0]!=0) res[0][4]=a44;
+  a04=(-a04);
+  if (res[0]!=0) res[0][5]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f28(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos:(x[6],p[13])->(g) */
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  a00=arg[1]? arg[1][5] : 0;
+  a01=arg[0]? arg[0][2] : 0;
+  a02=arg[0]? arg[0][0] : 0;
+  a03=arg[0]? arg[0][4] : 0;
+  a02=(a02-a03);
+  a03=(a01*a02);
+  a04=casadi_sq(a02);
+  a05=arg[0]? arg[0][1] : 0;
+  a06=arg[0]? arg[0][5] : 0;
+  a05=(a05-a06);
+  a06=casadi_sq(a05);
+  a07=(a04+a06);
+  a08=sqrt(a07);
+  a03=(a03/a08);
+  a09=arg[0]? arg[0][3] : 0;
+  a10=arg[1]? arg[1][9] : 0;
+  a11=(a10*a05);
+  a12=(a09*a02);
+  a12=(a12/a07);
+  a01=(a01*a05);
+  a01=(a01/a07);
+  a12=(a12-a01);
+  a11=(a11*a12);
+  a01=arg[1]? arg[1][3] : 0;
+  a13=(a01*a02);
+  a14=(a01*a05);
+  a15=(a10*a02);
+  a16=(a15*a12);
+  a14=(a14+a16);
+  a16=arg[1]? arg[1][6] : 0;
+  a17=(a16*a02);
+  a18=(a17*a12);
+  a18=(a18/a07);
+  a14=(a14+a18);
+  a18=(a00*a05);
+  a19=(a09*a05);
+  a19=(a19/a08);
+  a19=(a03+a19);
+  a18=(a18*a19);
+  a18=(a18/a08);
+  a14=(a14+a18);
+  a18=arg[1]? arg[1][1] : 0;
+  a20=(a01*a18);
+  a21=(a20*a05);
+  a21=(a21/a08);
+  a14=(a14-a21);
+  a21=arg[1]? arg[1][11] : 0;
+  a14=(a14/a21);
+  a13=(a13+a14);
+  a11=(a11-a13);
+  a13=(a16*a05);
+  a13=(a13*a12);
+  a13=(a13/a07);
+  a11=(a11+a13);
+  a13=(a00*a02);
+  a19=(a13*a19);
+  a19=(a19/a08);
+  a11=(a11-a19);
+  a20=(a20*a02);
+  a20=(a20/a08);
+  a11=(a11+a20);
+  a17=(a17*a05);
+  a20=casadi_sq(a07);
+  a17=(a17/a20);
+  a16=(a16*a04);
+  a16=(a16/a20);
+  a10=(a10*a04);
+  a10=(a10/a07);
+  a16=(a16+a10);
+  a06=(a00*a06);
+  a06=(a06/a07);
+  a16=(a16+a06);
+  a16=(a16/a21);
+  a17=(a17-a16);
+  a15=(a15*a05);
+  a15=(a15/a07);
+  a17=(a17+a15);
+  a13=(a13*a05);
+  a13=(a13/a07);
+  a17=(a17-a13);
+  a11=(a11/a17);
+  a09=(a09-a11);
+  a05=(a05*a09);
+  a05=(a05/a08);
+  a03=(a03+a05);
+  a00=(a00*a03);
+  a18=(a18-a08);
+  a01=(a01*a18);
+  a00=(a00-a01);
+  if (res[0]!=0) res[0][0]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f29(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled:(x[6],p[13])->(conditions) */
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=-1.5000000000000000e+00;
+  a1=arg[1]? arg[1][10] : 0;
+  a0=(a0+a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f30(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=arg[1]? arg[1][9] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][3] : 0;
+  a04=arg[0]? arg[0][0] : 0;
+  a05=arg[0]? arg[0][4] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=casadi_sq(a04);
+  a07=casadi_sq(a01);
+  a08=(a06+a07);
+  a05=(a05/a08);
+  a09=arg[0]? arg[0][2] : 0;
+  a10=(a09*a01);
+  a10=(a10/a08);
+  a11=(a05-a10);
+  a12=(a02*a11);
+  a13=arg[1]? arg[1][3] : 0;
+  a14=(a13*a04);
+  a15=(a13*a01);
+  a16=(a00*a04);
+  a17=(a16*a11);
+  a15=(a15+a17);
+  a17=arg[1]? arg[1][6] : 0;
+  a18=(a17*a04);
+  a19=(a18*a11);
+  a19=(a19/a08);
+  a15=(a15+a19);
+  a20=arg[1]? arg[1][5] : 0;
+  a21=(a20*a01);
+  a22=(a09*a04);
+  a23=sqrt(a08);
+  a22=(a22/a23);
+  a24=(a03*a01);
+  a24=(a24/a23);
+  a25=(a22+a24);
+  a26=(a21*a25);
+  a26=(a26/a23);
+  a15=(a15+a26);
+  a27=arg[1]? arg[1][1] : 0;
+  a27=(a13*a27);
+  a28=(a27*a01);
+  a28=(a28/a23);
+  a15=(a15-a28);
+  a29=arg[1]? arg[1][11] : 0;
+  a15=(a15/a29);
+  a14=(a14+a15);
+  a12=(a12-a14);
+  a14=(a17*a01);
+  a15=(a14*a11);
+  a15=(a15/a08);
+  a12=(a12+a15);
+  a30=(a20*a04);
+  a31=(a30*a25);
+  a31=(a31/a23);
+  a12=(a12-a31);
+  a32=(a27*a04);
+  a32=(a32/a23);
+  a12=(a12+a32);
+  a33=(a18*a01);
+  a34=casadi_sq(a08);
+  a33=(a33/a34);
+  a35=(a17*a06);
+  a35=(a35/a34);
+  a06=(a00*a06);
+  a06=(a06/a08);
+  a36=(a35+a06);
+  a07=(a20*a07);
+  a07=(a07/a08);
+  a36=(a36+a07);
+  a36=(a36/a29);
+  a36=(a33-a36);
+  a37=(a16*a01);
+  a37=(a37/a08);
+  a36=(a36+a37);
+  a38=(a30*a01);
+  a38=(a38/a08);
+  a36=(a36-a38);
+  a12=(a12/a36);
+  a39=(a12/a36);
+  a40=(a20/a23);
+  a41=(a01*a40);
+  a39=(a39*a41);
+  a42=(a39/a08);
+  a43=(a01*a42);
+  a44=(a00*a43);
+  a43=(a20*a43);
+  a44=(a44-a43);
+  a43=(a39/a34);
+  a45=(a01*a43);
+  a45=(a17*a45);
+  a44=(a44+a45);
+  a36=(a41/a36);
+  a45=(a36/a23);
+  a46=(a27*a45);
+  a44=(a44-a46);
+  a46=(a25*a45);
+  a46=(a20*a46);
+  a44=(a44+a46);
+  a46=(a36/a29);
+  a47=(a46/a08);
+  a48=(a11*a47);
+  a48=(a17*a48);
+  a44=(a44+a48);
+  a48=(a11*a46);
+  a48=(a00*a48);
+  a44=(a44+a48);
+  a48=(a13*a36);
+  a44=(a44+a48);
+  a47=(a18*a47);
+  a48=(a36/a08);
+  a14=(a14*a48);
+  a47=(a47-a14);
+  a14=(a16*a46);
+  a47=(a47+a14);
+  a02=(a02*a36);
+  a47=(a47-a02);
+  a02=(a47/a08);
+  a14=(a03*a02);
+  a44=(a44+a14);
+  a14=(a04+a04);
+  a49=(a23+a23);
+  a50=(a13/a49);
+  a38=(a38/a08);
+  a38=(a38*a39);
+  a50=(a50+a38);
+  a37=(a37/a08);
+  a37=(a37*a39);
+  a50=(a50-a37);
+  a07=(a07/a08);
+  a29=(a39/a29);
+  a07=(a07*a29);
+  a50=(a50+a07);
+  a06=(a06/a08);
+  a06=(a06*a29);
+  a50=(a50+a06);
+  a06=(a08+a08);
+  a35=(a35/a34);
+  a35=(a35*a29);
+  a33=(a33/a34);
+  a33=(a33*a39);
+  a35=(a35-a33);
+  a06=(a06*a35);
+  a50=(a50+a06);
+  a15=(a15/a08);
+  a15=(a15*a36);
+  a50=(a50+a15);
+  a19=(a19/a08);
+  a19=(a19*a46);
+  a50=(a50-a19);
+  a10=(a10/a08);
+  a10=(a10*a47);
+  a50=(a50+a10);
+  a05=(a05/a08);
+  a05=(a05*a47);
+  a50=(a50-a05);
+  a32=(a32/a23);
+  a32=(a32*a36);
+  a12=(a03-a12);
+  a05=(a01*a12);
+  a05=(a05/a23);
+  a05=(a05/a23);
+  a05=(a05*a20);
+  a32=(a32-a05);
+  a31=(a31/a23);
+  a31=(a31*a36);
+  a32=(a32-a31);
+  a28=(a28/a23);
+  a28=(a28*a46);
+  a32=(a32+a28);
+  a26=(a26/a23);
+  a26=(a26*a46);
+  a32=(a32-a26);
+  a24=(a24/a23);
+  a45=(a30*a45);
+  a26=(a46/a23);
+  a21=(a21*a26);
+  a45=(a45+a21);
+  a24=(a24*a45);
+  a32=(a32-a24);
+  a22=(a22/a23);
+  a24=(a20+a45);
+  a22=(a22*a24);
+  a32=(a32-a22);
+  a32=(a32/a49);
+  a50=(a50+a32);
+  a08=(a29/a08);
+  a32=(a00*a08);
+  a29=(a29/a34);
+  a29=(a17*a29);
+  a32=(a32+a29);
+  a32=(a50-a32);
+  a14=(a14*a32);
+  a44=(a44+a14);
+  a24=(a24/a23);
+  a14=(a09*a24);
+  a44=(a44+a14);
+  if (res[0]!=0) res[0][0]=a44;
+  a12=(a12*a40);
+  a30=(a30*a42);
+  a12=(a12-a30);
+  a16=(a16*a42);
+  a12=(a12+a16);
+  a18=(a18*a43);
+  a12=(a12+a18);
+  a48=(a11*a48);
+  a17=(a17*a48);
+  a12=(a12-a17);
+  a27=(a27*a26);
+  a12=(a12-a27);
+  a45=(a45/a23);
+  a03=(a03*a45);
+  a12=(a12+a03);
+  a25=(a25*a26);
+  a25=(a20*a25);
+  a12=(a12+a25);
+  a13=(a13*a46);
+  a12=(a12+a13);
+  a09=(a09*a02);
+  a12=(a12-a09);
+  a11=(a11*a36);
+  a00=(a00*a11);
+  a12=(a12-a00);
+  a00=(a01+a01);
+  a20=(a20*a08);
+  a50=(a50-a20);
+  a00=(a00*a50);
+  a12=(a12+a00);
+  if (res[0]!=0) res[0][1]=a12;
+  a24=(a04*a24);
+  a00=(a01*a02);
+  a24=(a24-a00);
+  if (res[0]!=0) res[0][2]=a24;
+  a01=(a01*a45);
+  a41=(a41+a01);
+  a04=(a04*a02);
+  a41=(a41+a04);
+  if (res[0]!=0) res[0][3]=a41;
+  a44=(-a44);
+  if (res[0]!=0) res[0][4]=a44;
+  a12=(-a12);
+  if (res[0]!=0) res[0][5]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f31(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_stance_slip_neg:(x[6],p[13])->(g) */
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[0]? arg[0][4] : 0;
+  a0=(a0-a1);
+  a0=casadi_sq(a0);
+  a1=arg[0]? arg[0][1] : 0;
+  a2=arg[0]? arg[0][5] : 0;
+  a1=(a1-a2);
+  a1=casadi_sq(a1);
+  a0=(a0+a1);
+  a0=sqrt(a0);
+  a1=arg[1]? arg[1][1] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f32(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_stance_slip_neg_enabled:(x[6],p[13])->(conditions) */
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=5.0000000000000000e-01;
+  a1=arg[1]? arg[1][10] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f33(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_neg_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_neg_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_neg_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_neg_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_stance_slip_neg_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_stance_slip_neg_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_stance_slip_neg_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_stance_slip_neg_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_stance_slip_neg_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_stance_slip_neg_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_stance_slip_neg_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_stance_slip_neg_jac:(x[6],p[13])->(dg_dx[1x6,4nz]) */
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[0]? arg[0][4] : 0;
+  a0=(a0-a1);
+  a1=casadi_sq(a0);
+  a2=arg[0]? arg[0][1] : 0;
+  a3=arg[0]? arg[0][5] : 0;
+  a2=(a2-a3);
+  a3=casadi_sq(a2);
+  a1=(a1+a3);
+  a1=sqrt(a1);
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a2=(a2/a1);
+  if (res[0]!=0) res[0][1]=a2;
+  a0=(-a0);
+  if (res[0]!=0) res[0][2]=a0;
+  a2=(-a2);
+  if (res[0]!=0) res[0][3]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f34(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_stance_slip_pos:(x[6],p[13])->(g) */
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[0]? arg[0][4] : 0;
+  a0=(a0-a1);
+  a0=casadi_sq(a0);
+  a1=arg[0]? arg[0][1] : 0;
+  a2=arg[0]? arg[0][5] : 0;
+  a1=(a1-a2);
+  a1=casadi_sq(a1);
+  a0=(a0+a1);
+  a0=sqrt(a0);
+  a1=arg[1]? arg[1][1] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f35(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_stance_slip_pos_enabled:(x[6],p[13])->(conditions) */
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=5.0000000000000000e-01;
+  a1=arg[1]? arg[1][10] : 0;
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f36(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_pos_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_pos_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_pos_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_pos_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_stance_slip_pos_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_stance_slip_pos_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_stance_slip_pos_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_stance_slip_pos_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_stance_slip_pos_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_stance_slip_pos_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_stance_slip_pos_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_stance_slip_pos_jac:(x[6],p[13])->(dg_dx[1x6,4nz]) */
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[0]? arg[0][4] : 0;
+  a0=(a0-a1);
+  a1=casadi_sq(a0);
+  a2=arg[0]? arg[0][1] : 0;
+  a3=arg[0]? arg[0][5] : 0;
+  a2=(a2-a3);
+  a3=casadi_sq(a2);
+  a1=(a1+a3);
+  a1=sqrt(a1);
+  a0=(a0/a1);
+  if (res[0]!=0) res[0][0]=a0;
+  a2=(a2/a1);
+  if (res[0]!=0) res[0][1]=a2;
+  a0=(-a0);
+  if (res[0]!=0) res[0][2]=a0;
+  a2=(-a2);
+  if (res[0]!=0) res[0][3]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f37(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s9;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_unloaded:(x[6],p[13])->(g) */
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2503,7 +5000,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_alloc_mem(void) {
@@ -2589,8 +5086,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_work_bytes(casadi_int
   return 0;
 }
 
-/* parkourbot_guard_liftoff_unloaded_enabled:(x[6],p[12])->(conditions[2]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff_unloaded_enabled:(x[6],p[13])->(conditions[2]) */
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2606,7 +5103,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_enabled_alloc_mem(void) {
@@ -2692,8 +5189,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_enabled_work_bytes(ca
   return 0;
 }
 
-/* parkourbot_guard_liftoff_unloaded_jac:(x[6],p[12])->(dg_dx[1x6,4nz]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff_unloaded_jac:(x[6],p[13])->(dg_dx[1x6,4nz]) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2744,7 +5241,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_jac_alloc_mem(void) {
@@ -2809,7 +5306,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s11;
+    case 0: return casadi_s13;
     default: return 0;
   }
 }
@@ -2830,8 +5327,7679 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_jac_work_bytes(casadi
   return 0;
 }
 
-/* parkourbot_guard_touchdown:(x[4],p[12])->(g) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_liftoff_unloaded_stance_slip_neg:(x[6],p[13])->(g) */
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][9] : 0;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][3] : 0;
+  a07=(a00*a04);
+  a08=(a03*a01);
+  a09=(a06*a01);
+  a10=casadi_sq(a01);
+  a11=casadi_sq(a04);
+  a12=(a10+a11);
+  a09=(a09/a12);
+  a13=arg[0]? arg[0][2] : 0;
+  a14=(a13*a04);
+  a14=(a14/a12);
+  a09=(a09-a14);
+  a15=(a08*a09);
+  a07=(a07+a15);
+  a15=arg[1]? arg[1][6] : 0;
+  a16=(a15*a01);
+  a17=(a16*a09);
+  a17=(a17/a12);
+  a07=(a07+a17);
+  a17=arg[1]? arg[1][5] : 0;
+  a18=(a17*a04);
+  a13=(a13*a01);
+  a19=sqrt(a12);
+  a13=(a13/a19);
+  a20=(a06*a04);
+  a20=(a20/a19);
+  a20=(a13+a20);
+  a18=(a18*a20);
+  a18=(a18/a19);
+  a07=(a07+a18);
+  a18=arg[1]? arg[1][1] : 0;
+  a00=(a00*a18);
+  a18=(a00*a04);
+  a18=(a18/a19);
+  a07=(a07-a18);
+  a18=arg[1]? arg[1][11] : 0;
+  a07=(a07/a18);
+  a07=(a02-a07);
+  a21=(a05*a09);
+  a07=(a07-a21);
+  a21=(a15*a04);
+  a09=(a21*a09);
+  a09=(a09/a12);
+  a07=(a07-a09);
+  a09=(a17*a01);
+  a20=(a09*a20);
+  a20=(a20/a19);
+  a07=(a07+a20);
+  a00=(a00*a01);
+  a00=(a00/a19);
+  a07=(a07-a00);
+  a20=(a09*a04);
+  a20=(a20/a12);
+  a15=(a15*a10);
+  a22=casadi_sq(a12);
+  a15=(a15/a22);
+  a03=(a03*a10);
+  a03=(a03/a12);
+  a15=(a15+a03);
+  a17=(a17*a11);
+  a17=(a17/a12);
+  a15=(a15+a17);
+  a15=(a15/a18);
+  a16=(a16*a04);
+  a16=(a16/a22);
+  a15=(a15+a16);
+  a08=(a08*a04);
+  a08=(a08/a12);
+  a15=(a15+a08);
+  a20=(a20-a15);
+  a07=(a07/a20);
+  a06=(a06-a07);
+  a01=(a01*a06);
+  a01=(a01/a12);
+  a01=(a01-a14);
+  a05=(a05*a01);
+  a02=(a02-a05);
+  a21=(a21*a01);
+  a21=(a21/a12);
+  a02=(a02-a21);
+  a04=(a04*a06);
+  a04=(a04/a19);
+  a13=(a13+a04);
+  a09=(a09*a13);
+  a09=(a09/a19);
+  a02=(a02+a09);
+  a02=(a02-a00);
+  if (res[0]!=0) res[0][0]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f41(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_unloaded_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58;
+  a00=arg[1]? arg[1][5] : 0;
+  a01=arg[0]? arg[0][2] : 0;
+  a02=arg[0]? arg[0][0] : 0;
+  a03=arg[0]? arg[0][4] : 0;
+  a02=(a02-a03);
+  a03=(a01*a02);
+  a04=casadi_sq(a02);
+  a05=arg[0]? arg[0][1] : 0;
+  a06=arg[0]? arg[0][5] : 0;
+  a05=(a05-a06);
+  a06=casadi_sq(a05);
+  a07=(a04+a06);
+  a08=sqrt(a07);
+  a03=(a03/a08);
+  a09=arg[0]? arg[0][3] : 0;
+  a10=arg[1]? arg[1][3] : 0;
+  a11=(a10*a02);
+  a12=(a10*a05);
+  a13=arg[1]? arg[1][9] : 0;
+  a14=(a13*a02);
+  a15=(a09*a02);
+  a15=(a15/a07);
+  a16=(a01*a05);
+  a16=(a16/a07);
+  a17=(a15-a16);
+  a18=(a14*a17);
+  a12=(a12+a18);
+  a18=arg[1]? arg[1][6] : 0;
+  a19=(a18*a02);
+  a20=(a19*a17);
+  a20=(a20/a07);
+  a12=(a12+a20);
+  a21=(a00*a05);
+  a22=(a09*a05);
+  a22=(a22/a08);
+  a23=(a03+a22);
+  a24=(a21*a23);
+  a24=(a24/a08);
+  a12=(a12+a24);
+  a25=arg[1]? arg[1][1] : 0;
+  a25=(a10*a25);
+  a26=(a25*a05);
+  a26=(a26/a08);
+  a12=(a12-a26);
+  a27=arg[1]? arg[1][11] : 0;
+  a12=(a12/a27);
+  a11=(a11-a12);
+  a12=(a13*a05);
+  a28=(a12*a17);
+  a11=(a11-a28);
+  a28=(a18*a05);
+  a29=(a28*a17);
+  a29=(a29/a07);
+  a11=(a11-a29);
+  a30=(a00*a02);
+  a31=(a30*a23);
+  a31=(a31/a08);
+  a11=(a11+a31);
+  a32=(a25*a02);
+  a32=(a32/a08);
+  a11=(a11-a32);
+  a33=(a30*a05);
+  a33=(a33/a07);
+  a34=(a18*a04);
+  a35=casadi_sq(a07);
+  a34=(a34/a35);
+  a04=(a13*a04);
+  a04=(a04/a07);
+  a36=(a34+a04);
+  a06=(a00*a06);
+  a06=(a06/a07);
+  a36=(a36+a06);
+  a36=(a36/a27);
+  a37=(a19*a05);
+  a37=(a37/a35);
+  a36=(a36+a37);
+  a38=(a14*a05);
+  a38=(a38/a07);
+  a36=(a36+a38);
+  a36=(a33-a36);
+  a11=(a11/a36);
+  a39=(a09-a11);
+  a40=(a05*a39);
+  a40=(a40/a08);
+  a41=(a03+a40);
+  a42=(a41/a08);
+  a42=(a00*a42);
+  a43=(a28/a07);
+  a43=(a43+a12);
+  a44=(a43/a07);
+  a45=(a39*a44);
+  a42=(a42-a45);
+  a11=(a11/a36);
+  a45=(a30/a08);
+  a46=(a45/a08);
+  a47=(a05*a46);
+  a44=(a02*a44);
+  a47=(a47-a44);
+  a11=(a11*a47);
+  a44=(a11/a07);
+  a48=(a05*a44);
+  a49=(a13*a48);
+  a42=(a42-a49);
+  a49=(a11/a35);
+  a50=(a05*a49);
+  a50=(a18*a50);
+  a42=(a42-a50);
+  a48=(a00*a48);
+  a42=(a42+a48);
+  a48=-1.;
+  a36=(a47/a36);
+  a48=(a48+a36);
+  a50=(a48/a08);
+  a50=(a25*a50);
+  a42=(a42+a50);
+  a50=(a36/a08);
+  a51=(a23*a50);
+  a51=(a00*a51);
+  a42=(a42-a51);
+  a51=(a36/a27);
+  a52=(a51/a08);
+  a21=(a21*a52);
+  a50=(a30*a50);
+  a21=(a21-a50);
+  a50=(a45+a21);
+  a53=(a50/a08);
+  a54=(a01*a53);
+  a42=(a42+a54);
+  a54=(a51/a07);
+  a55=(a17*a54);
+  a55=(a18*a55);
+  a42=(a42+a55);
+  a55=(a02+a02);
+  a56=(a02*a39);
+  a56=(a56/a07);
+  a57=(a56-a16);
+  a58=(a28*a57);
+  a58=(a58/a07);
+  a58=(a58/a07);
+  a56=(a56/a07);
+  a56=(a56*a43);
+  a58=(a58+a56);
+  a38=(a38/a07);
+  a38=(a38*a11);
+  a58=(a58+a38);
+  a06=(a06/a07);
+  a27=(a11/a27);
+  a06=(a06*a27);
+  a58=(a58+a06);
+  a04=(a04/a07);
+  a04=(a04*a27);
+  a58=(a58+a04);
+  a04=(a07+a07);
+  a37=(a37/a35);
+  a37=(a37*a11);
+  a34=(a34/a35);
+  a34=(a34*a27);
+  a37=(a37+a34);
+  a04=(a04*a37);
+  a58=(a58+a04);
+  a33=(a33/a07);
+  a33=(a33*a11);
+  a58=(a58-a33);
+  a29=(a29/a07);
+  a29=(a29*a36);
+  a58=(a58-a29);
+  a31=(a31/a08);
+  a31=(a31*a36);
+  a41=(a30*a41);
+  a41=(a41/a08);
+  a41=(a41/a08);
+  a40=(a40/a08);
+  a40=(a40*a45);
+  a41=(a41+a40);
+  a32=(a32/a08);
+  a32=(a32*a48);
+  a41=(a41+a32);
+  a31=(a31-a41);
+  a26=(a26/a08);
+  a26=(a26*a51);
+  a31=(a31+a26);
+  a24=(a24/a08);
+  a24=(a24*a51);
+  a31=(a31-a24);
+  a22=(a22/a08);
+  a22=(a22*a21);
+  a31=(a31-a22);
+  a03=(a03/a08);
+  a03=(a03*a50);
+  a31=(a31-a03);
+  a03=(a08+a08);
+  a31=(a31/a03);
+  a58=(a58+a31);
+  a20=(a20/a07);
+  a20=(a20*a51);
+  a58=(a58-a20);
+  a16=(a16/a07);
+  a20=(a36/a07);
+  a28=(a28*a20);
+  a12=(a12*a36);
+  a28=(a28+a12);
+  a54=(a19*a54);
+  a28=(a28+a54);
+  a54=(a14*a51);
+  a28=(a28+a54);
+  a43=(a43-a28);
+  a16=(a16*a43);
+  a58=(a58-a16);
+  a15=(a15/a07);
+  a15=(a15*a28);
+  a58=(a58-a15);
+  a15=(a27/a07);
+  a16=(a13*a15);
+  a27=(a27/a35);
+  a27=(a18*a27);
+  a16=(a16+a27);
+  a16=(a58-a16);
+  a55=(a55*a16);
+  a42=(a42+a55);
+  a28=(a28/a07);
+  a55=(a09*a28);
+  a42=(a42+a55);
+  a55=(a17*a51);
+  a55=(a13*a55);
+  a42=(a42+a55);
+  a55=1.;
+  a55=(a55-a36);
+  a55=(a10*a55);
+  a42=(a42+a55);
+  if (res[0]!=0) res[0][0]=a42;
+  a39=(a39*a46);
+  a46=(a57/a07);
+  a46=(a18*a46);
+  a39=(a39-a46);
+  a14=(a14*a44);
+  a39=(a39-a14);
+  a19=(a19*a49);
+  a39=(a39-a19);
+  a30=(a30*a44);
+  a39=(a39+a30);
+  a20=(a17*a20);
+  a18=(a18*a20);
+  a39=(a39+a18);
+  a17=(a17*a36);
+  a17=(a13*a17);
+  a39=(a39+a17);
+  a25=(a25*a52);
+  a39=(a39-a25);
+  a21=(a21/a08);
+  a09=(a09*a21);
+  a39=(a39+a09);
+  a23=(a23*a52);
+  a23=(a00*a23);
+  a39=(a39+a23);
+  a43=(a43/a07);
+  a01=(a01*a43);
+  a39=(a39+a01);
+  a01=(a05+a05);
+  a00=(a00*a15);
+  a58=(a58-a00);
+  a01=(a01*a58);
+  a39=(a39+a01);
+  a10=(a10*a51);
+  a39=(a39+a10);
+  a13=(a13*a57);
+  a39=(a39-a13);
+  if (res[0]!=0) res[0][1]=a39;
+  a53=(a02*a53);
+  a43=(a05*a43);
+  a53=(a53+a43);
+  if (res[0]!=0) res[0][2]=a53;
+  a05=(a05*a21);
+  a47=(a47+a05);
+  a02=(a02*a28);
+  a47=(a47+a02);
+  if (res[0]!=0) res[0][3]=a47;
+  a42=(-a42);
+  if (res[0]!=0) res[0][4]=a42;
+  a39=(-a39);
+  if (res[0]!=0) res[0][5]=a39;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f42(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_unloaded_stance_slip_pos:(x[6],p[13])->(g) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][9] : 0;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][3] : 0;
+  a07=(a06*a01);
+  a08=casadi_sq(a01);
+  a09=casadi_sq(a04);
+  a10=(a08+a09);
+  a07=(a07/a10);
+  a11=arg[0]? arg[0][2] : 0;
+  a12=(a11*a04);
+  a12=(a12/a10);
+  a07=(a07-a12);
+  a13=(a05*a07);
+  a14=(a00*a04);
+  a15=(a03*a01);
+  a16=(a15*a07);
+  a14=(a14+a16);
+  a16=arg[1]? arg[1][6] : 0;
+  a17=(a16*a01);
+  a18=(a17*a07);
+  a18=(a18/a10);
+  a14=(a14+a18);
+  a18=arg[1]? arg[1][5] : 0;
+  a19=(a18*a04);
+  a11=(a11*a01);
+  a20=sqrt(a10);
+  a11=(a11/a20);
+  a21=(a06*a04);
+  a21=(a21/a20);
+  a21=(a11+a21);
+  a19=(a19*a21);
+  a19=(a19/a20);
+  a14=(a14+a19);
+  a19=arg[1]? arg[1][1] : 0;
+  a00=(a00*a19);
+  a19=(a00*a04);
+  a19=(a19/a20);
+  a14=(a14-a19);
+  a19=arg[1]? arg[1][11] : 0;
+  a14=(a14/a19);
+  a14=(a02+a14);
+  a13=(a13-a14);
+  a14=(a16*a04);
+  a07=(a14*a07);
+  a07=(a07/a10);
+  a13=(a13+a07);
+  a07=(a18*a01);
+  a21=(a07*a21);
+  a21=(a21/a20);
+  a13=(a13-a21);
+  a00=(a00*a01);
+  a00=(a00/a20);
+  a13=(a13+a00);
+  a17=(a17*a04);
+  a21=casadi_sq(a10);
+  a17=(a17/a21);
+  a16=(a16*a08);
+  a16=(a16/a21);
+  a03=(a03*a08);
+  a03=(a03/a10);
+  a16=(a16+a03);
+  a18=(a18*a09);
+  a18=(a18/a10);
+  a16=(a16+a18);
+  a16=(a16/a19);
+  a17=(a17-a16);
+  a15=(a15*a04);
+  a15=(a15/a10);
+  a17=(a17+a15);
+  a15=(a07*a04);
+  a15=(a15/a10);
+  a17=(a17-a15);
+  a13=(a13/a17);
+  a06=(a06-a13);
+  a01=(a01*a06);
+  a01=(a01/a10);
+  a01=(a01-a12);
+  a05=(a05*a01);
+  a02=(a02-a05);
+  a14=(a14*a01);
+  a14=(a14/a10);
+  a02=(a02-a14);
+  a04=(a04*a06);
+  a04=(a04/a20);
+  a11=(a11+a04);
+  a07=(a07*a11);
+  a07=(a07/a20);
+  a02=(a02+a07);
+  a02=(a02-a00);
+  if (res[0]!=0) res[0][0]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f43(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_unloaded_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57;
+  a00=arg[1]? arg[1][5] : 0;
+  a01=arg[0]? arg[0][2] : 0;
+  a02=arg[0]? arg[0][0] : 0;
+  a03=arg[0]? arg[0][4] : 0;
+  a02=(a02-a03);
+  a03=(a01*a02);
+  a04=casadi_sq(a02);
+  a05=arg[0]? arg[0][1] : 0;
+  a06=arg[0]? arg[0][5] : 0;
+  a05=(a05-a06);
+  a06=casadi_sq(a05);
+  a07=(a04+a06);
+  a08=sqrt(a07);
+  a03=(a03/a08);
+  a09=arg[0]? arg[0][3] : 0;
+  a10=arg[1]? arg[1][9] : 0;
+  a11=(a10*a05);
+  a12=(a09*a02);
+  a12=(a12/a07);
+  a13=(a01*a05);
+  a13=(a13/a07);
+  a14=(a12-a13);
+  a15=(a11*a14);
+  a16=arg[1]? arg[1][3] : 0;
+  a17=(a16*a02);
+  a18=(a16*a05);
+  a19=(a10*a02);
+  a20=(a19*a14);
+  a18=(a18+a20);
+  a20=arg[1]? arg[1][6] : 0;
+  a21=(a20*a02);
+  a22=(a21*a14);
+  a22=(a22/a07);
+  a18=(a18+a22);
+  a23=(a00*a05);
+  a24=(a09*a05);
+  a24=(a24/a08);
+  a25=(a03+a24);
+  a26=(a23*a25);
+  a26=(a26/a08);
+  a18=(a18+a26);
+  a27=arg[1]? arg[1][1] : 0;
+  a27=(a16*a27);
+  a28=(a27*a05);
+  a28=(a28/a08);
+  a18=(a18-a28);
+  a29=arg[1]? arg[1][11] : 0;
+  a18=(a18/a29);
+  a17=(a17+a18);
+  a15=(a15-a17);
+  a17=(a20*a05);
+  a18=(a17*a14);
+  a18=(a18/a07);
+  a15=(a15+a18);
+  a30=(a00*a02);
+  a31=(a30*a25);
+  a31=(a31/a08);
+  a15=(a15-a31);
+  a32=(a27*a02);
+  a32=(a32/a08);
+  a15=(a15+a32);
+  a33=(a21*a05);
+  a34=casadi_sq(a07);
+  a33=(a33/a34);
+  a35=(a20*a04);
+  a35=(a35/a34);
+  a04=(a10*a04);
+  a04=(a04/a07);
+  a36=(a35+a04);
+  a06=(a00*a06);
+  a06=(a06/a07);
+  a36=(a36+a06);
+  a36=(a36/a29);
+  a36=(a33-a36);
+  a37=(a19*a05);
+  a37=(a37/a07);
+  a36=(a36+a37);
+  a38=(a30*a05);
+  a38=(a38/a07);
+  a36=(a36-a38);
+  a15=(a15/a36);
+  a39=(a09-a15);
+  a40=(a05*a39);
+  a40=(a40/a08);
+  a41=(a03+a40);
+  a42=(a41/a08);
+  a42=(a00*a42);
+  a43=(a27/a08);
+  a42=(a42-a43);
+  a43=(a17/a07);
+  a43=(a43+a11);
+  a44=(a43/a07);
+  a45=(a39*a44);
+  a42=(a42-a45);
+  a15=(a15/a36);
+  a45=(a30/a08);
+  a46=(a45/a08);
+  a47=(a05*a46);
+  a44=(a02*a44);
+  a47=(a47-a44);
+  a15=(a15*a47);
+  a44=(a15/a07);
+  a48=(a05*a44);
+  a49=(a00*a48);
+  a42=(a42-a49);
+  a48=(a10*a48);
+  a42=(a42+a48);
+  a48=(a15/a34);
+  a49=(a05*a48);
+  a49=(a20*a49);
+  a42=(a42+a49);
+  a36=(a47/a36);
+  a49=(a36/a08);
+  a50=(a27*a49);
+  a42=(a42-a50);
+  a50=(a25*a49);
+  a50=(a00*a50);
+  a42=(a42+a50);
+  a49=(a30*a49);
+  a50=(a36/a29);
+  a51=(a50/a08);
+  a23=(a23*a51);
+  a49=(a49+a23);
+  a23=(a45+a49);
+  a52=(a23/a08);
+  a53=(a01*a52);
+  a42=(a42+a53);
+  a53=(a50/a07);
+  a54=(a14*a53);
+  a54=(a20*a54);
+  a42=(a42+a54);
+  a54=(a14*a50);
+  a54=(a10*a54);
+  a42=(a42+a54);
+  a54=(a16*a36);
+  a42=(a42+a54);
+  a54=(a02+a02);
+  a55=(a02*a39);
+  a55=(a55/a07);
+  a56=(a55-a13);
+  a57=(a17*a56);
+  a57=(a57/a07);
+  a57=(a57/a07);
+  a55=(a55/a07);
+  a55=(a55*a43);
+  a57=(a57+a55);
+  a38=(a38/a07);
+  a38=(a38*a15);
+  a57=(a57+a38);
+  a37=(a37/a07);
+  a37=(a37*a15);
+  a57=(a57-a37);
+  a06=(a06/a07);
+  a29=(a15/a29);
+  a06=(a06*a29);
+  a57=(a57+a06);
+  a04=(a04/a07);
+  a04=(a04*a29);
+  a57=(a57+a04);
+  a04=(a07+a07);
+  a35=(a35/a34);
+  a35=(a35*a29);
+  a33=(a33/a34);
+  a33=(a33*a15);
+  a35=(a35-a33);
+  a04=(a04*a35);
+  a57=(a57+a04);
+  a18=(a18/a07);
+  a18=(a18*a36);
+  a57=(a57+a18);
+  a32=(a32/a08);
+  a41=(a30*a41);
+  a41=(a41/a08);
+  a41=(a41/a08);
+  a41=(a32-a41);
+  a40=(a40/a08);
+  a40=(a40*a45);
+  a41=(a41-a40);
+  a32=(a32*a36);
+  a41=(a41+a32);
+  a31=(a31/a08);
+  a31=(a31*a36);
+  a41=(a41-a31);
+  a28=(a28/a08);
+  a28=(a28*a50);
+  a41=(a41+a28);
+  a26=(a26/a08);
+  a26=(a26*a50);
+  a41=(a41-a26);
+  a24=(a24/a08);
+  a24=(a24*a49);
+  a41=(a41-a24);
+  a03=(a03/a08);
+  a03=(a03*a23);
+  a41=(a41-a03);
+  a03=(a08+a08);
+  a41=(a41/a03);
+  a57=(a57+a41);
+  a22=(a22/a07);
+  a22=(a22*a50);
+  a57=(a57-a22);
+  a13=(a13/a07);
+  a53=(a21*a53);
+  a22=(a36/a07);
+  a17=(a17*a22);
+  a53=(a53-a17);
+  a17=(a19*a50);
+  a53=(a53+a17);
+  a11=(a11*a36);
+  a53=(a53-a11);
+  a43=(a43-a53);
+  a13=(a13*a43);
+  a57=(a57-a13);
+  a12=(a12/a07);
+  a12=(a12*a53);
+  a57=(a57-a12);
+  a12=(a29/a07);
+  a13=(a10*a12);
+  a29=(a29/a34);
+  a29=(a20*a29);
+  a13=(a13+a29);
+  a13=(a57-a13);
+  a54=(a54*a13);
+  a42=(a42+a54);
+  a53=(a53/a07);
+  a54=(a09*a53);
+  a42=(a42+a54);
+  a42=(a42+a16);
+  if (res[0]!=0) res[0][0]=a42;
+  a39=(a39*a46);
+  a46=(a56/a07);
+  a46=(a20*a46);
+  a39=(a39-a46);
+  a30=(a30*a44);
+  a39=(a39-a30);
+  a19=(a19*a44);
+  a39=(a39+a19);
+  a21=(a21*a48);
+  a39=(a39+a21);
+  a22=(a14*a22);
+  a20=(a20*a22);
+  a39=(a39-a20);
+  a27=(a27*a51);
+  a39=(a39-a27);
+  a49=(a49/a08);
+  a09=(a09*a49);
+  a39=(a39+a09);
+  a25=(a25*a51);
+  a25=(a00*a25);
+  a39=(a39+a25);
+  a16=(a16*a50);
+  a39=(a39+a16);
+  a43=(a43/a07);
+  a01=(a01*a43);
+  a39=(a39+a01);
+  a01=(a05+a05);
+  a00=(a00*a12);
+  a57=(a57-a00);
+  a01=(a01*a57);
+  a39=(a39+a01);
+  a14=(a14*a36);
+  a14=(a10*a14);
+  a39=(a39-a14);
+  a10=(a10*a56);
+  a39=(a39-a10);
+  if (res[0]!=0) res[0][1]=a39;
+  a52=(a02*a52);
+  a43=(a05*a43);
+  a52=(a52+a43);
+  if (res[0]!=0) res[0][2]=a52;
+  a05=(a05*a49);
+  a47=(a47+a05);
+  a02=(a02*a53);
+  a47=(a47+a02);
+  if (res[0]!=0) res[0][3]=a47;
+  a42=(-a42);
+  if (res[0]!=0) res[0][4]=a42;
+  a39=(-a39);
+  if (res[0]!=0) res[0][5]=a39;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f44(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_begins:(x[6],p[13])->(g) */
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[1]? arg[1][5] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a0=(a0*a1);
+  a1=arg[0]? arg[0][1] : 0;
+  a2=cos(a1);
+  a3=(a0*a2);
+  a4=arg[1]? arg[1][3] : 0;
+  a5=arg[1]? arg[1][1] : 0;
+  a5=(a4*a5);
+  a6=(a5*a2);
+  a3=(a3-a6);
+  a6=arg[0]? arg[0][0] : 0;
+  a4=(a4*a6);
+  a7=(a4*a2);
+  a3=(a3+a7);
+  a7=arg[1]? arg[1][6] : 0;
+  a8=arg[0]? arg[0][3] : 0;
+  a7=(a7*a8);
+  a7=(a7/a6);
+  a1=sin(a1);
+  a9=(a7*a1);
+  a3=(a3-a9);
+  a9=arg[1]? arg[1][9] : 0;
+  a9=(a9*a8);
+  a9=(a9*a6);
+  a6=(a9*a1);
+  a3=(a3-a6);
+  a0=(a0*a1);
+  a5=(a5*a1);
+  a0=(a0-a5);
+  a4=(a4*a1);
+  a0=(a0+a4);
+  a7=(a7*a2);
+  a0=(a0+a7);
+  a9=(a9*a2);
+  a0=(a0+a9);
+  a9=arg[1]? arg[1][11] : 0;
+  a0=(a0/a9);
+  a3=(a3-a0);
+  if (res[0]!=0) res[0][0]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f45(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_begins_enabled:(x[6],p[13])->(conditions[3]) */
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=(1./a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=arg[1]? arg[1][9] : 0;
+  a02=arg[0]? arg[0][1] : 0;
+  a03=cos(a02);
+  a04=casadi_sq(a03);
+  a05=(a01*a04);
+  a06=arg[1]? arg[1][5] : 0;
+  a02=sin(a02);
+  a07=casadi_sq(a02);
+  a07=(a06*a07);
+  a05=(a05+a07);
+  a07=arg[1]? arg[1][6] : 0;
+  a08=arg[0]? arg[0][0] : 0;
+  a09=casadi_sq(a08);
+  a10=(a07/a09);
+  a04=(a10*a04);
+  a05=(a05+a04);
+  a05=(a05/a00);
+  a04=(a01*a02);
+  a04=(a04*a03);
+  a05=(a05+a04);
+  a04=(a06*a02);
+  a04=(a04*a03);
+  a05=(a05-a04);
+  a10=(a10*a02);
+  a10=(a10*a03);
+  a05=(a05+a10);
+  if (res[0]!=0) res[0][1]=a05;
+  a05=1.0000000000000001e-09;
+  a10=arg[1]? arg[1][0] : 0;
+  a04=arg[1]? arg[1][3] : 0;
+  a11=(a10/a04);
+  a11=sqrt(a11);
+  a05=(a05*a11);
+  a11=arg[0]? arg[0][3] : 0;
+  a12=(a07*a11);
+  a13=(a01*a11);
+  a14=(a13*a09);
+  a14=(a12+a14);
+  a15=arg[1]? arg[1][4] : 0;
+  a15=(a15*a10);
+  a16=(a15*a08);
+  a16=(a16*a03);
+  a14=(a14+a16);
+  a16=2.;
+  a16=(a16*a10);
+  a16=(a16*a11);
+  a16=(a16*a08);
+  a17=arg[0]? arg[0][2] : 0;
+  a16=(a16*a17);
+  a14=(a14+a16);
+  a16=(a10*a09);
+  a14=(a14/a16);
+  a07=(a07/a08);
+  a16=(a07*a03);
+  a01=(a01*a08);
+  a18=(a01*a03);
+  a16=(a16+a18);
+  a16=(a16/a00);
+  a07=(a07*a02);
+  a16=(a16+a07);
+  a01=(a01*a02);
+  a16=(a16+a01);
+  a14=(a14*a16);
+  a16=arg[1]? arg[1][1] : 0;
+  a16=(a04*a16);
+  a01=(a16*a02);
+  a07=(a06*a17);
+  a18=(a07*a03);
+  a19=(a16*a03);
+  a20=(a18-a19);
+  a21=(a04*a08);
+  a22=(a21*a03);
+  a20=(a20+a22);
+  a23=(a12/a08);
+  a24=(a23*a02);
+  a20=(a20-a24);
+  a25=(a13*a08);
+  a26=(a25*a02);
+  a20=(a20-a26);
+  a20=(a20/a00);
+  a27=(a07*a02);
+  a20=(a20+a27);
+  a20=(a01-a20);
+  a28=(a21*a02);
+  a20=(a20-a28);
+  a23=(a23*a03);
+  a20=(a20-a23);
+  a25=(a25*a03);
+  a20=(a20-a25);
+  a20=(a11*a20);
+  a14=(a14+a20);
+  a07=(a07-a16);
+  a07=(a07+a21);
+  a15=(a15*a02);
+  a07=(a07+a15);
+  a11=casadi_sq(a11);
+  a11=(a10*a11);
+  a11=(a11*a08);
+  a07=(a07-a11);
+  a07=(a07/a10);
+  a10=(a06*a03);
+  a06=(a06/a00);
+  a06=(a06*a02);
+  a10=(a10-a06);
+  a07=(a07*a10);
+  a14=(a14-a07);
+  a07=(a04*a03);
+  a04=(a04*a02);
+  a10=(a13*a03);
+  a04=(a04+a10);
+  a12=(a12/a09);
+  a03=(a12*a03);
+  a04=(a04-a03);
+  a04=(a04/a00);
+  a07=(a07-a04);
+  a13=(a13*a02);
+  a07=(a07-a13);
+  a12=(a12*a02);
+  a07=(a07+a12);
+  a17=(a17*a07);
+  a14=(a14+a17);
+  a05=(a05*a14);
+  a27=(a27-a01);
+  a27=(a27+a28);
+  a27=(a27+a23);
+  a27=(a27+a25);
+  a27=(a27/a00);
+  a05=(a05-a27);
+  a05=(a05+a18);
+  a05=(a05-a19);
+  a05=(a05+a22);
+  a05=(a05-a24);
+  a05=(a05-a26);
+  if (res[0]!=0) res[0][2]=a05;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f46(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_begins_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_begins_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_begins_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_begins_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_begins_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_begins_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_begins_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_begins_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_begins_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_begins_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_begins_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_begins_jac:(x[6],p[13])->(dg_dx[1x6,4nz]) */
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1]? arg[1][6] : 0;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][0] : 0;
+  a02=(a02/a03);
+  a04=(a02/a03);
+  a05=arg[0]? arg[0][1] : 0;
+  a06=cos(a05);
+  a07=arg[1]? arg[1][11] : 0;
+  a08=(a06/a07);
+  a09=(a04*a08);
+  a10=arg[1]? arg[1][9] : 0;
+  a01=(a10*a01);
+  a11=(a01*a08);
+  a09=(a09-a11);
+  a11=arg[1]? arg[1][3] : 0;
+  a05=sin(a05);
+  a12=(a05/a07);
+  a13=(a11*a12);
+  a09=(a09-a13);
+  a13=(a01*a05);
+  a09=(a09-a13);
+  a04=(a04*a05);
+  a09=(a09+a04);
+  a04=(a11*a06);
+  a09=(a09+a04);
+  if (res[0]!=0) res[0][0]=a09;
+  a09=arg[1]? arg[1][1] : 0;
+  a09=(a11*a09);
+  a04=(a09/a07);
+  a11=(a11*a03);
+  a13=(a11/a07);
+  a04=(a04-a13);
+  a13=arg[1]? arg[1][5] : 0;
+  a14=arg[0]? arg[0][2] : 0;
+  a14=(a13*a14);
+  a15=(a14/a07);
+  a04=(a04-a15);
+  a01=(a01*a03);
+  a04=(a04-a01);
+  a04=(a04-a02);
+  a04=(a06*a04);
+  a01=(a01/a07);
+  a02=(a02/a07);
+  a01=(a01+a02);
+  a11=(a11-a01);
+  a11=(a11-a09);
+  a11=(a11+a14);
+  a11=(a05*a11);
+  a04=(a04-a11);
+  if (res[0]!=0) res[0][1]=a04;
+  a06=(a13*a06);
+  a13=(a13*a12);
+  a06=(a06-a13);
+  if (res[0]!=0) res[0][2]=a06;
+  a06=(a03*a08);
+  a06=(a10*a06);
+  a08=(a08/a03);
+  a08=(a00*a08);
+  a06=(a06+a08);
+  a08=(a03*a05);
+  a10=(a10*a08);
+  a06=(a06+a10);
+  a05=(a05/a03);
+  a00=(a00*a05);
+  a06=(a06+a00);
+  a06=(-a06);
+  if (res[0]!=0) res[0][3]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f47(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s13;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_inconsistent:(x[6],p[13])->(g) */
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[1]? arg[1][5] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a0=(a0*a1);
+  a1=arg[0]? arg[0][1] : 0;
+  a2=cos(a1);
+  a3=(a0*a2);
+  a4=arg[1]? arg[1][3] : 0;
+  a5=arg[1]? arg[1][1] : 0;
+  a5=(a4*a5);
+  a6=(a5*a2);
+  a3=(a3-a6);
+  a6=arg[0]? arg[0][0] : 0;
+  a4=(a4*a6);
+  a7=(a4*a2);
+  a3=(a3+a7);
+  a7=arg[1]? arg[1][6] : 0;
+  a8=arg[0]? arg[0][3] : 0;
+  a7=(a7*a8);
+  a7=(a7/a6);
+  a1=sin(a1);
+  a9=(a7*a1);
+  a3=(a3-a9);
+  a9=arg[1]? arg[1][9] : 0;
+  a9=(a9*a8);
+  a9=(a9*a6);
+  a6=(a9*a1);
+  a3=(a3-a6);
+  a0=(a0*a1);
+  a5=(a5*a1);
+  a0=(a0-a5);
+  a4=(a4*a1);
+  a0=(a0+a4);
+  a7=(a7*a2);
+  a0=(a0+a7);
+  a9=(a9*a2);
+  a0=(a0+a9);
+  a9=arg[1]? arg[1][11] : 0;
+  a0=(a0/a9);
+  a3=(a3-a0);
+  if (res[0]!=0) res[0][0]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f48(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_inconsistent_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_inconsistent_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_inconsistent_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_inconsistent_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_inconsistent_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_inconsistent_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_inconsistent_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_inconsistent_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_inconsistent_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_inconsistent_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_inconsistent_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_inconsistent_enabled:(x[6],p[13])->(conditions[3]) */
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=(1./a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=1.;
+  a02=arg[1]? arg[1][9] : 0;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=casadi_sq(a04);
+  a06=(a02*a05);
+  a07=arg[1]? arg[1][5] : 0;
+  a03=sin(a03);
+  a08=casadi_sq(a03);
+  a08=(a07*a08);
+  a06=(a06+a08);
+  a08=arg[1]? arg[1][6] : 0;
+  a09=arg[0]? arg[0][0] : 0;
+  a10=casadi_sq(a09);
+  a11=(a08/a10);
+  a05=(a11*a05);
+  a06=(a06+a05);
+  a06=(a06/a00);
+  a05=(a02*a03);
+  a05=(a05*a04);
+  a06=(a06+a05);
+  a05=(a07*a03);
+  a05=(a05*a04);
+  a06=(a06-a05);
+  a11=(a11*a03);
+  a11=(a11*a04);
+  a06=(a06+a11);
+  a06=casadi_sign(a06);
+  a01=(a01-a06);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=1.0000000000000001e-09;
+  a06=arg[1]? arg[1][0] : 0;
+  a11=arg[1]? arg[1][3] : 0;
+  a05=(a06/a11);
+  a05=sqrt(a05);
+  a01=(a01*a05);
+  a05=arg[0]? arg[0][3] : 0;
+  a12=(a08*a05);
+  a13=(a02*a05);
+  a14=(a13*a10);
+  a14=(a12+a14);
+  a15=arg[1]? arg[1][4] : 0;
+  a15=(a15*a06);
+  a16=(a15*a09);
+  a16=(a16*a04);
+  a14=(a14+a16);
+  a16=2.;
+  a16=(a16*a06);
+  a16=(a16*a05);
+  a16=(a16*a09);
+  a17=arg[0]? arg[0][2] : 0;
+  a16=(a16*a17);
+  a14=(a14+a16);
+  a16=(a06*a10);
+  a14=(a14/a16);
+  a08=(a08/a09);
+  a16=(a08*a04);
+  a02=(a02*a09);
+  a18=(a02*a04);
+  a16=(a16+a18);
+  a16=(a16/a00);
+  a08=(a08*a03);
+  a16=(a16+a08);
+  a02=(a02*a03);
+  a16=(a16+a02);
+  a14=(a14*a16);
+  a16=arg[1]? arg[1][1] : 0;
+  a16=(a11*a16);
+  a02=(a16*a03);
+  a08=(a07*a17);
+  a18=(a08*a04);
+  a19=(a16*a04);
+  a20=(a18-a19);
+  a21=(a11*a09);
+  a22=(a21*a04);
+  a20=(a20+a22);
+  a23=(a12/a09);
+  a24=(a23*a03);
+  a20=(a20-a24);
+  a25=(a13*a09);
+  a26=(a25*a03);
+  a20=(a20-a26);
+  a20=(a20/a00);
+  a27=(a08*a03);
+  a20=(a20+a27);
+  a20=(a02-a20);
+  a28=(a21*a03);
+  a20=(a20-a28);
+  a23=(a23*a04);
+  a20=(a20-a23);
+  a25=(a25*a04);
+  a20=(a20-a25);
+  a20=(a05*a20);
+  a14=(a14+a20);
+  a08=(a08-a16);
+  a08=(a08+a21);
+  a15=(a15*a03);
+  a08=(a08+a15);
+  a05=casadi_sq(a05);
+  a05=(a06*a05);
+  a05=(a05*a09);
+  a08=(a08-a05);
+  a08=(a08/a06);
+  a06=(a07*a04);
+  a07=(a07/a00);
+  a07=(a07*a03);
+  a06=(a06-a07);
+  a08=(a08*a06);
+  a14=(a14-a08);
+  a08=(a11*a04);
+  a11=(a11*a03);
+  a06=(a13*a04);
+  a11=(a11+a06);
+  a12=(a12/a10);
+  a04=(a12*a04);
+  a11=(a11-a04);
+  a11=(a11/a00);
+  a08=(a08-a11);
+  a13=(a13*a03);
+  a08=(a08-a13);
+  a12=(a12*a03);
+  a08=(a08+a12);
+  a17=(a17*a08);
+  a14=(a14+a17);
+  a01=(a01*a14);
+  a27=(a27-a02);
+  a27=(a27+a28);
+  a27=(a27+a23);
+  a27=(a27+a25);
+  a27=(a27/a00);
+  a01=(a01-a27);
+  a01=(a01+a18);
+  a01=(a01-a19);
+  a01=(a01+a22);
+  a01=(a01-a24);
+  a01=(a01-a26);
+  if (res[0]!=0) res[0][2]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f49(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_inconsistent_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_inconsistent_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_inconsistent_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_inconsistent_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_inconsistent_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_inconsistent_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_inconsistent_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_inconsistent_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_inconsistent_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_inconsistent_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_inconsistent_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_inconsistent_jac:(x[6],p[13])->(dg_dx[1x6,4nz]) */
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1]? arg[1][6] : 0;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][0] : 0;
+  a02=(a02/a03);
+  a04=(a02/a03);
+  a05=arg[0]? arg[0][1] : 0;
+  a06=cos(a05);
+  a07=arg[1]? arg[1][11] : 0;
+  a08=(a06/a07);
+  a09=(a04*a08);
+  a10=arg[1]? arg[1][9] : 0;
+  a01=(a10*a01);
+  a11=(a01*a08);
+  a09=(a09-a11);
+  a11=arg[1]? arg[1][3] : 0;
+  a05=sin(a05);
+  a12=(a05/a07);
+  a13=(a11*a12);
+  a09=(a09-a13);
+  a13=(a01*a05);
+  a09=(a09-a13);
+  a04=(a04*a05);
+  a09=(a09+a04);
+  a04=(a11*a06);
+  a09=(a09+a04);
+  if (res[0]!=0) res[0][0]=a09;
+  a09=arg[1]? arg[1][1] : 0;
+  a09=(a11*a09);
+  a04=(a09/a07);
+  a11=(a11*a03);
+  a13=(a11/a07);
+  a04=(a04-a13);
+  a13=arg[1]? arg[1][5] : 0;
+  a14=arg[0]? arg[0][2] : 0;
+  a14=(a13*a14);
+  a15=(a14/a07);
+  a04=(a04-a15);
+  a01=(a01*a03);
+  a04=(a04-a01);
+  a04=(a04-a02);
+  a04=(a06*a04);
+  a01=(a01/a07);
+  a02=(a02/a07);
+  a01=(a01+a02);
+  a11=(a11-a01);
+  a11=(a11-a09);
+  a11=(a11+a14);
+  a11=(a05*a11);
+  a04=(a04-a11);
+  if (res[0]!=0) res[0][1]=a04;
+  a06=(a13*a06);
+  a13=(a13*a12);
+  a06=(a06-a13);
+  if (res[0]!=0) res[0][2]=a06;
+  a06=(a03*a08);
+  a06=(a10*a06);
+  a08=(a08/a03);
+  a08=(a00*a08);
+  a06=(a06+a08);
+  a08=(a03*a05);
+  a10=(a10*a08);
+  a06=(a06+a10);
+  a05=(a05/a03);
+  a00=(a00*a05);
+  a06=(a06+a00);
+  a06=(-a06);
+  if (res[0]!=0) res[0][3]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f50(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_inconsistent_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_inconsistent_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_inconsistent_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_inconsistent_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_inconsistent_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_inconsistent_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_inconsistent_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_inconsistent_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_inconsistent_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_inconsistent_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_inconsistent_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s13;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_inconsistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_reverses:(x[6],p[13])->(g) */
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=arg[0]? arg[0][5] : 0;
+  a03=(a03-a04);
+  a04=(a00*a03);
+  a05=arg[1]? arg[1][9] : 0;
+  a06=(a05*a01);
+  a07=arg[0]? arg[0][3] : 0;
+  a08=(a07*a01);
+  a09=casadi_sq(a01);
+  a10=casadi_sq(a03);
+  a11=(a09+a10);
+  a08=(a08/a11);
+  a12=arg[0]? arg[0][2] : 0;
+  a13=(a12*a03);
+  a13=(a13/a11);
+  a08=(a08-a13);
+  a13=(a06*a08);
+  a04=(a04+a13);
+  a13=arg[1]? arg[1][6] : 0;
+  a14=(a13*a01);
+  a15=(a14*a08);
+  a15=(a15/a11);
+  a04=(a04+a15);
+  a15=arg[1]? arg[1][5] : 0;
+  a16=(a15*a03);
+  a12=(a12*a01);
+  a17=sqrt(a11);
+  a12=(a12/a17);
+  a07=(a07*a03);
+  a07=(a07/a17);
+  a12=(a12+a07);
+  a16=(a16*a12);
+  a16=(a16/a17);
+  a04=(a04+a16);
+  a16=arg[1]? arg[1][1] : 0;
+  a00=(a00*a16);
+  a16=(a00*a03);
+  a16=(a16/a17);
+  a04=(a04-a16);
+  a16=arg[1]? arg[1][11] : 0;
+  a04=(a04/a16);
+  a02=(a02-a04);
+  a04=(a05*a03);
+  a04=(a04*a08);
+  a02=(a02-a04);
+  a04=(a13*a03);
+  a04=(a04*a08);
+  a04=(a04/a11);
+  a02=(a02-a04);
+  a04=(a15*a01);
+  a12=(a04*a12);
+  a12=(a12/a17);
+  a02=(a02+a12);
+  a00=(a00*a01);
+  a00=(a00/a17);
+  a02=(a02-a00);
+  a04=(a04*a03);
+  a04=(a04/a11);
+  a13=(a13*a09);
+  a00=casadi_sq(a11);
+  a13=(a13/a00);
+  a05=(a05*a09);
+  a05=(a05/a11);
+  a13=(a13+a05);
+  a15=(a15*a10);
+  a15=(a15/a11);
+  a13=(a13+a15);
+  a13=(a13/a16);
+  a14=(a14*a03);
+  a14=(a14/a00);
+  a13=(a13+a14);
+  a06=(a06*a03);
+  a06=(a06/a11);
+  a13=(a13+a06);
+  a04=(a04-a13);
+  a02=(a02/a04);
+  if (res[0]!=0) res[0][0]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f51(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_reverses_enabled:(x[6],p[13])->(conditions[3]) */
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[1]? arg[1][9] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][0] : 0;
+  a04=arg[0]? arg[0][4] : 0;
+  a03=(a03-a04);
+  a04=arg[0]? arg[0][3] : 0;
+  a05=(a04*a03);
+  a06=casadi_sq(a03);
+  a07=casadi_sq(a01);
+  a08=(a06+a07);
+  a05=(a05/a08);
+  a09=arg[0]? arg[0][2] : 0;
+  a10=(a09*a01);
+  a10=(a10/a08);
+  a05=(a05-a10);
+  a11=(a02*a05);
+  a12=arg[1]? arg[1][3] : 0;
+  a13=(a12*a03);
+  a14=(a12*a01);
+  a15=(a00*a03);
+  a16=(a15*a05);
+  a14=(a14+a16);
+  a16=arg[1]? arg[1][6] : 0;
+  a17=(a16*a03);
+  a18=(a17*a05);
+  a18=(a18/a08);
+  a14=(a14+a18);
+  a18=arg[1]? arg[1][5] : 0;
+  a19=(a18*a01);
+  a09=(a09*a03);
+  a20=sqrt(a08);
+  a09=(a09/a20);
+  a21=(a04*a01);
+  a21=(a21/a20);
+  a21=(a09+a21);
+  a19=(a19*a21);
+  a19=(a19/a20);
+  a14=(a14+a19);
+  a19=arg[1]? arg[1][1] : 0;
+  a12=(a12*a19);
+  a19=(a12*a01);
+  a19=(a19/a20);
+  a14=(a14-a19);
+  a19=arg[1]? arg[1][11] : 0;
+  a14=(a14/a19);
+  a22=(a13+a14);
+  a22=(a11-a22);
+  a23=(a16*a01);
+  a05=(a23*a05);
+  a05=(a05/a08);
+  a22=(a22+a05);
+  a24=(a18*a03);
+  a21=(a24*a21);
+  a21=(a21/a20);
+  a22=(a22-a21);
+  a12=(a12*a03);
+  a12=(a12/a20);
+  a22=(a22+a12);
+  a17=(a17*a01);
+  a25=casadi_sq(a08);
+  a17=(a17/a25);
+  a16=(a16*a06);
+  a16=(a16/a25);
+  a00=(a00*a06);
+  a00=(a00/a08);
+  a16=(a16+a00);
+  a18=(a18*a07);
+  a18=(a18/a08);
+  a16=(a16+a18);
+  a16=(a16/a19);
+  a19=(a17-a16);
+  a15=(a15*a01);
+  a15=(a15/a08);
+  a19=(a19+a15);
+  a18=(a24*a01);
+  a18=(a18/a08);
+  a19=(a19-a18);
+  a22=(a22/a19);
+  a19=(a04-a22);
+  a07=(a03*a19);
+  a07=(a07/a08);
+  a07=(a07-a10);
+  a00=(a02*a07);
+  a00=(a00-a13);
+  a07=(a23*a07);
+  a07=(a07/a08);
+  a00=(a00+a07);
+  a19=(a01*a19);
+  a19=(a19/a20);
+  a19=(a09+a19);
+  a19=(a24*a19);
+  a19=(a19/a20);
+  a00=(a00-a19);
+  a00=(a00+a12);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[0]!=0) res[0][1]=a22;
+  a14=(a13-a14);
+  a14=(a14-a11);
+  a14=(a14-a05);
+  a14=(a14+a21);
+  a14=(a14-a12);
+  a16=(a16+a17);
+  a16=(a16+a15);
+  a15=(a18-a16);
+  a14=(a14/a15);
+  a04=(a04-a14);
+  a03=(a03*a04);
+  a03=(a03/a08);
+  a03=(a03-a10);
+  a02=(a02*a03);
+  a13=(a13-a02);
+  a23=(a23*a03);
+  a23=(a23/a08);
+  a13=(a13-a23);
+  a01=(a01*a04);
+  a01=(a01/a20);
+  a09=(a09+a01);
+  a24=(a24*a09);
+  a24=(a24/a20);
+  a13=(a13+a24);
+  a13=(a13-a12);
+  a13=(-a13);
+  a16=(a16-a18);
+  a13=casadi_fmin(a13,a16);
+  a13=(-a13);
+  if (res[0]!=0) res[0][2]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f52(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_reverses_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_reverses_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_reverses_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_reverses_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_reverses_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_reverses_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_reverses_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_reverses_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_reverses_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_reverses_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_reverses_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_reverses_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=arg[1]? arg[1][9] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=arg[1]? arg[1][3] : 0;
+  a03=arg[0]? arg[0][0] : 0;
+  a04=arg[0]? arg[0][4] : 0;
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=(a02*a01);
+  a06=(a00*a03);
+  a07=arg[0]? arg[0][3] : 0;
+  a08=(a07*a03);
+  a09=casadi_sq(a03);
+  a10=casadi_sq(a01);
+  a11=(a09+a10);
+  a08=(a08/a11);
+  a12=arg[0]? arg[0][2] : 0;
+  a13=(a12*a01);
+  a13=(a13/a11);
+  a14=(a08-a13);
+  a15=(a06*a14);
+  a05=(a05+a15);
+  a15=arg[1]? arg[1][6] : 0;
+  a16=(a15*a03);
+  a17=(a16*a14);
+  a17=(a17/a11);
+  a05=(a05+a17);
+  a18=arg[1]? arg[1][5] : 0;
+  a19=(a18*a01);
+  a20=(a12*a03);
+  a21=sqrt(a11);
+  a20=(a20/a21);
+  a22=(a07*a01);
+  a22=(a22/a21);
+  a23=(a20+a22);
+  a24=(a19*a23);
+  a24=(a24/a21);
+  a05=(a05+a24);
+  a25=arg[1]? arg[1][1] : 0;
+  a25=(a02*a25);
+  a26=(a25*a01);
+  a26=(a26/a21);
+  a05=(a05-a26);
+  a27=arg[1]? arg[1][11] : 0;
+  a05=(a05/a27);
+  a04=(a04-a05);
+  a05=(a00*a01);
+  a28=(a05*a14);
+  a04=(a04-a28);
+  a28=(a15*a01);
+  a29=(a28*a14);
+  a29=(a29/a11);
+  a04=(a04-a29);
+  a30=(a18*a03);
+  a31=(a30*a23);
+  a31=(a31/a21);
+  a04=(a04+a31);
+  a32=(a25*a03);
+  a32=(a32/a21);
+  a04=(a04-a32);
+  a33=(a30*a01);
+  a33=(a33/a11);
+  a34=(a15*a09);
+  a35=casadi_sq(a11);
+  a34=(a34/a35);
+  a09=(a00*a09);
+  a09=(a09/a11);
+  a36=(a34+a09);
+  a10=(a18*a10);
+  a10=(a10/a11);
+  a36=(a36+a10);
+  a36=(a36/a27);
+  a37=(a16*a01);
+  a37=(a37/a35);
+  a36=(a36+a37);
+  a38=(a06*a01);
+  a38=(a38/a11);
+  a36=(a36+a38);
+  a36=(a33-a36);
+  a04=(a04/a36);
+  a04=(a04/a36);
+  a39=(a04/a11);
+  a40=(a01*a39);
+  a41=(a00*a40);
+  a42=(a04/a35);
+  a43=(a01*a42);
+  a43=(a15*a43);
+  a41=(a41+a43);
+  a40=(a18*a40);
+  a41=(a41-a40);
+  a40=(1./a36);
+  a43=(a40/a21);
+  a43=(a25*a43);
+  a41=(a41-a43);
+  a43=(1./a21);
+  a43=(a43/a36);
+  a44=(a23*a43);
+  a44=(a18*a44);
+  a41=(a41+a44);
+  a43=(a30*a43);
+  a44=(a40/a27);
+  a45=(a44/a21);
+  a19=(a19*a45);
+  a43=(a43-a19);
+  a19=(a43/a21);
+  a46=(a12*a19);
+  a41=(a41+a46);
+  a46=(a44/a11);
+  a47=(a14*a46);
+  a47=(a15*a47);
+  a41=(a41-a47);
+  a47=(a03+a03);
+  a27=(a04/a27);
+  a48=(a27/a11);
+  a49=(a00*a48);
+  a50=(a27/a35);
+  a50=(a15*a50);
+  a49=(a49+a50);
+  a33=(a33/a11);
+  a33=(a33*a04);
+  a38=(a38/a11);
+  a38=(a38*a04);
+  a10=(a10/a11);
+  a10=(a10*a27);
+  a38=(a38+a10);
+  a09=(a09/a11);
+  a09=(a09*a27);
+  a38=(a38+a09);
+  a09=(a11+a11);
+  a37=(a37/a35);
+  a37=(a37*a04);
+  a34=(a34/a35);
+  a34=(a34*a27);
+  a37=(a37+a34);
+  a09=(a09*a37);
+  a38=(a38+a09);
+  a33=(a33-a38);
+  a29=(a29/a11);
+  a29=(a29/a36);
+  a33=(a33+a29);
+  a32=(a32/a21);
+  a32=(a32/a36);
+  a31=(a31/a21);
+  a31=(a31/a36);
+  a32=(a32-a31);
+  a26=(a26/a21);
+  a26=(a26*a44);
+  a32=(a32-a26);
+  a24=(a24/a21);
+  a24=(a24*a44);
+  a32=(a32+a24);
+  a22=(a22/a21);
+  a22=(a22*a43);
+  a32=(a32-a22);
+  a20=(a20/a21);
+  a20=(a20*a43);
+  a32=(a32-a20);
+  a21=(a21+a21);
+  a32=(a32/a21);
+  a33=(a33+a32);
+  a17=(a17/a11);
+  a17=(a17*a44);
+  a33=(a33+a17);
+  a13=(a13/a11);
+  a40=(a40/a11);
+  a28=(a28*a40);
+  a05=(a05/a36);
+  a28=(a28+a05);
+  a46=(a16*a46);
+  a28=(a28+a46);
+  a46=(a06*a44);
+  a28=(a28+a46);
+  a13=(a13*a28);
+  a33=(a33-a13);
+  a08=(a08/a11);
+  a08=(a08*a28);
+  a33=(a33+a08);
+  a49=(a49+a33);
+  a47=(a47*a49);
+  a41=(a41+a47);
+  a28=(a28/a11);
+  a11=(a07*a28);
+  a41=(a41-a11);
+  a11=(a14*a44);
+  a11=(a00*a11);
+  a41=(a41-a11);
+  a11=(a02/a36);
+  a41=(a41+a11);
+  if (res[0]!=0) res[0][0]=a41;
+  a06=(a06*a39);
+  a16=(a16*a42);
+  a06=(a06+a16);
+  a30=(a30*a39);
+  a06=(a06-a30);
+  a40=(a14*a40);
+  a15=(a15*a40);
+  a06=(a06-a15);
+  a14=(a14/a36);
+  a00=(a00*a14);
+  a06=(a06-a00);
+  a25=(a25*a45);
+  a06=(a06+a25);
+  a07=(a07*a19);
+  a06=(a06+a07);
+  a23=(a23*a45);
+  a23=(a18*a23);
+  a06=(a06-a23);
+  a12=(a12*a28);
+  a06=(a06+a12);
+  a12=(a01+a01);
+  a18=(a18*a48);
+  a18=(a18+a33);
+  a12=(a12*a18);
+  a06=(a06+a12);
+  a02=(a02*a44);
+  a06=(a06-a02);
+  if (res[0]!=0) res[0][1]=a06;
+  a02=(a03*a19);
+  a44=(a01*a28);
+  a02=(a02+a44);
+  if (res[0]!=0) res[0][2]=a02;
+  a01=(a01*a19);
+  a03=(a03*a28);
+  a01=(a01-a03);
+  if (res[0]!=0) res[0][3]=a01;
+  a41=(-a41);
+  if (res[0]!=0) res[0][4]=a41;
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f53(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_sticks:(x[6],p[13])->(g) */
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=arg[0]? arg[0][5] : 0;
+  a03=(a03-a04);
+  a04=(a00*a03);
+  a05=arg[1]? arg[1][9] : 0;
+  a06=(a05*a01);
+  a07=arg[0]? arg[0][3] : 0;
+  a08=(a07*a01);
+  a09=casadi_sq(a01);
+  a10=casadi_sq(a03);
+  a11=(a09+a10);
+  a08=(a08/a11);
+  a12=arg[0]? arg[0][2] : 0;
+  a13=(a12*a03);
+  a13=(a13/a11);
+  a08=(a08-a13);
+  a13=(a06*a08);
+  a04=(a04+a13);
+  a13=arg[1]? arg[1][6] : 0;
+  a14=(a13*a01);
+  a15=(a14*a08);
+  a15=(a15/a11);
+  a04=(a04+a15);
+  a15=arg[1]? arg[1][5] : 0;
+  a16=(a15*a03);
+  a12=(a12*a01);
+  a17=sqrt(a11);
+  a12=(a12/a17);
+  a07=(a07*a03);
+  a07=(a07/a17);
+  a12=(a12+a07);
+  a16=(a16*a12);
+  a16=(a16/a17);
+  a04=(a04+a16);
+  a16=arg[1]? arg[1][1] : 0;
+  a00=(a00*a16);
+  a16=(a00*a03);
+  a16=(a16/a17);
+  a04=(a04-a16);
+  a16=arg[1]? arg[1][11] : 0;
+  a04=(a04/a16);
+  a02=(a02-a04);
+  a04=(a05*a03);
+  a04=(a04*a08);
+  a02=(a02-a04);
+  a04=(a13*a03);
+  a04=(a04*a08);
+  a04=(a04/a11);
+  a02=(a02-a04);
+  a04=(a15*a01);
+  a12=(a04*a12);
+  a12=(a12/a17);
+  a02=(a02+a12);
+  a00=(a00*a01);
+  a00=(a00/a17);
+  a02=(a02-a00);
+  a04=(a04*a03);
+  a04=(a04/a11);
+  a13=(a13*a09);
+  a00=casadi_sq(a11);
+  a13=(a13/a00);
+  a05=(a05*a09);
+  a05=(a05/a11);
+  a13=(a13+a05);
+  a15=(a15*a10);
+  a15=(a15/a11);
+  a13=(a13+a15);
+  a13=(a13/a16);
+  a14=(a14*a03);
+  a14=(a14/a00);
+  a13=(a13+a14);
+  a06=(a06*a03);
+  a06=(a06/a11);
+  a13=(a13+a06);
+  a04=(a04-a13);
+  a02=(a02/a04);
+  if (res[0]!=0) res[0][0]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f54(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_sticks_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_sticks_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_sticks_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_sticks_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_sticks_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_sticks_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_sticks_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_sticks_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_sticks_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_sticks_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_sticks_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_sticks_enabled:(x[6],p[13])->(conditions[2]) */
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][9] : 0;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][3] : 0;
+  a07=(a00*a04);
+  a08=(a03*a01);
+  a09=(a06*a01);
+  a10=casadi_sq(a01);
+  a11=casadi_sq(a04);
+  a12=(a10+a11);
+  a09=(a09/a12);
+  a13=arg[0]? arg[0][2] : 0;
+  a14=(a13*a04);
+  a14=(a14/a12);
+  a09=(a09-a14);
+  a15=(a08*a09);
+  a07=(a07+a15);
+  a15=arg[1]? arg[1][6] : 0;
+  a16=(a15*a01);
+  a17=(a16*a09);
+  a17=(a17/a12);
+  a07=(a07+a17);
+  a17=arg[1]? arg[1][5] : 0;
+  a18=(a17*a04);
+  a13=(a13*a01);
+  a19=sqrt(a12);
+  a13=(a13/a19);
+  a20=(a06*a04);
+  a20=(a20/a19);
+  a20=(a13+a20);
+  a18=(a18*a20);
+  a18=(a18/a19);
+  a07=(a07+a18);
+  a18=arg[1]? arg[1][1] : 0;
+  a00=(a00*a18);
+  a18=(a00*a04);
+  a18=(a18/a19);
+  a07=(a07-a18);
+  a18=arg[1]? arg[1][11] : 0;
+  a07=(a07/a18);
+  a07=(a02-a07);
+  a21=(a05*a09);
+  a07=(a07-a21);
+  a21=(a15*a04);
+  a09=(a21*a09);
+  a09=(a09/a12);
+  a07=(a07-a09);
+  a09=(a17*a01);
+  a20=(a09*a20);
+  a20=(a20/a19);
+  a07=(a07+a20);
+  a00=(a00*a01);
+  a00=(a00/a19);
+  a07=(a07-a00);
+  a20=(a09*a04);
+  a20=(a20/a12);
+  a15=(a15*a10);
+  a22=casadi_sq(a12);
+  a15=(a15/a22);
+  a03=(a03*a10);
+  a03=(a03/a12);
+  a15=(a15+a03);
+  a17=(a17*a11);
+  a17=(a17/a12);
+  a15=(a15+a17);
+  a15=(a15/a18);
+  a16=(a16*a04);
+  a16=(a16/a22);
+  a15=(a15+a16);
+  a08=(a08*a04);
+  a08=(a08/a12);
+  a15=(a15+a08);
+  a08=(a20-a15);
+  a07=(a07/a08);
+  a06=(a06-a07);
+  a01=(a01*a06);
+  a01=(a01/a12);
+  a01=(a01-a14);
+  a05=(a05*a01);
+  a02=(a02-a05);
+  a21=(a21*a01);
+  a21=(a21/a12);
+  a02=(a02-a21);
+  a04=(a04*a06);
+  a04=(a04/a19);
+  a13=(a13+a04);
+  a09=(a09*a13);
+  a09=(a09/a19);
+  a02=(a02+a09);
+  a02=(a02-a00);
+  a02=(-a02);
+  if (res[0]!=0) res[0][0]=a02;
+  a15=(a15-a20);
+  if (res[0]!=0) res[0][1]=a15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f55(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_sticks_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_sticks_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_sticks_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_sticks_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_sticks_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_sticks_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_sticks_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_sticks_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_sticks_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_sticks_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_sticks_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_sticks_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=arg[1]? arg[1][9] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=arg[1]? arg[1][3] : 0;
+  a03=arg[0]? arg[0][0] : 0;
+  a04=arg[0]? arg[0][4] : 0;
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=(a02*a01);
+  a06=(a00*a03);
+  a07=arg[0]? arg[0][3] : 0;
+  a08=(a07*a03);
+  a09=casadi_sq(a03);
+  a10=casadi_sq(a01);
+  a11=(a09+a10);
+  a08=(a08/a11);
+  a12=arg[0]? arg[0][2] : 0;
+  a13=(a12*a01);
+  a13=(a13/a11);
+  a14=(a08-a13);
+  a15=(a06*a14);
+  a05=(a05+a15);
+  a15=arg[1]? arg[1][6] : 0;
+  a16=(a15*a03);
+  a17=(a16*a14);
+  a17=(a17/a11);
+  a05=(a05+a17);
+  a18=arg[1]? arg[1][5] : 0;
+  a19=(a18*a01);
+  a20=(a12*a03);
+  a21=sqrt(a11);
+  a20=(a20/a21);
+  a22=(a07*a01);
+  a22=(a22/a21);
+  a23=(a20+a22);
+  a24=(a19*a23);
+  a24=(a24/a21);
+  a05=(a05+a24);
+  a25=arg[1]? arg[1][1] : 0;
+  a25=(a02*a25);
+  a26=(a25*a01);
+  a26=(a26/a21);
+  a05=(a05-a26);
+  a27=arg[1]? arg[1][11] : 0;
+  a05=(a05/a27);
+  a04=(a04-a05);
+  a05=(a00*a01);
+  a28=(a05*a14);
+  a04=(a04-a28);
+  a28=(a15*a01);
+  a29=(a28*a14);
+  a29=(a29/a11);
+  a04=(a04-a29);
+  a30=(a18*a03);
+  a31=(a30*a23);
+  a31=(a31/a21);
+  a04=(a04+a31);
+  a32=(a25*a03);
+  a32=(a32/a21);
+  a04=(a04-a32);
+  a33=(a30*a01);
+  a33=(a33/a11);
+  a34=(a15*a09);
+  a35=casadi_sq(a11);
+  a34=(a34/a35);
+  a09=(a00*a09);
+  a09=(a09/a11);
+  a36=(a34+a09);
+  a10=(a18*a10);
+  a10=(a10/a11);
+  a36=(a36+a10);
+  a36=(a36/a27);
+  a37=(a16*a01);
+  a37=(a37/a35);
+  a36=(a36+a37);
+  a38=(a06*a01);
+  a38=(a38/a11);
+  a36=(a36+a38);
+  a36=(a33-a36);
+  a04=(a04/a36);
+  a04=(a04/a36);
+  a39=(a04/a11);
+  a40=(a01*a39);
+  a41=(a00*a40);
+  a42=(a04/a35);
+  a43=(a01*a42);
+  a43=(a15*a43);
+  a41=(a41+a43);
+  a40=(a18*a40);
+  a41=(a41-a40);
+  a40=(1./a36);
+  a43=(a40/a21);
+  a43=(a25*a43);
+  a41=(a41-a43);
+  a43=(1./a21);
+  a43=(a43/a36);
+  a44=(a23*a43);
+  a44=(a18*a44);
+  a41=(a41+a44);
+  a43=(a30*a43);
+  a44=(a40/a27);
+  a45=(a44/a21);
+  a19=(a19*a45);
+  a43=(a43-a19);
+  a19=(a43/a21);
+  a46=(a12*a19);
+  a41=(a41+a46);
+  a46=(a44/a11);
+  a47=(a14*a46);
+  a47=(a15*a47);
+  a41=(a41-a47);
+  a47=(a03+a03);
+  a27=(a04/a27);
+  a48=(a27/a11);
+  a49=(a00*a48);
+  a50=(a27/a35);
+  a50=(a15*a50);
+  a49=(a49+a50);
+  a33=(a33/a11);
+  a33=(a33*a04);
+  a38=(a38/a11);
+  a38=(a38*a04);
+  a10=(a10/a11);
+  a10=(a10*a27);
+  a38=(a38+a10);
+  a09=(a09/a11);
+  a09=(a09*a27);
+  a38=(a38+a09);
+  a09=(a11+a11);
+  a37=(a37/a35);
+  a37=(a37*a04);
+  a34=(a34/a35);
+  a34=(a34*a27);
+  a37=(a37+a34);
+  a09=(a09*a37);
+  a38=(a38+a09);
+  a33=(a33-a38);
+  a29=(a29/a11);
+  a29=(a29/a36);
+  a33=(a33+a29);
+  a32=(a32/a21);
+  a32=(a32/a36);
+  a31=(a31/a21);
+  a31=(a31/a36);
+  a32=(a32-a31);
+  a26=(a26/a21);
+  a26=(a26*a44);
+  a32=(a32-a26);
+  a24=(a24/a21);
+  a24=(a24*a44);
+  a32=(a32+a24);
+  a22=(a22/a21);
+  a22=(a22*a43);
+  a32=(a32-a22);
+  a20=(a20/a21);
+  a20=(a20*a43);
+  a32=(a32-a20);
+  a21=(a21+a21);
+  a32=(a32/a21);
+  a33=(a33+a32);
+  a17=(a17/a11);
+  a17=(a17*a44);
+  a33=(a33+a17);
+  a13=(a13/a11);
+  a40=(a40/a11);
+  a28=(a28*a40);
+  a05=(a05/a36);
+  a28=(a28+a05);
+  a46=(a16*a46);
+  a28=(a28+a46);
+  a46=(a06*a44);
+  a28=(a28+a46);
+  a13=(a13*a28);
+  a33=(a33-a13);
+  a08=(a08/a11);
+  a08=(a08*a28);
+  a33=(a33+a08);
+  a49=(a49+a33);
+  a47=(a47*a49);
+  a41=(a41+a47);
+  a28=(a28/a11);
+  a11=(a07*a28);
+  a41=(a41-a11);
+  a11=(a14*a44);
+  a11=(a00*a11);
+  a41=(a41-a11);
+  a11=(a02/a36);
+  a41=(a41+a11);
+  if (res[0]!=0) res[0][0]=a41;
+  a06=(a06*a39);
+  a16=(a16*a42);
+  a06=(a06+a16);
+  a30=(a30*a39);
+  a06=(a06-a30);
+  a40=(a14*a40);
+  a15=(a15*a40);
+  a06=(a06-a15);
+  a14=(a14/a36);
+  a00=(a00*a14);
+  a06=(a06-a00);
+  a25=(a25*a45);
+  a06=(a06+a25);
+  a07=(a07*a19);
+  a06=(a06+a07);
+  a23=(a23*a45);
+  a23=(a18*a23);
+  a06=(a06-a23);
+  a12=(a12*a28);
+  a06=(a06+a12);
+  a12=(a01+a01);
+  a18=(a18*a48);
+  a18=(a18+a33);
+  a12=(a12*a18);
+  a06=(a06+a12);
+  a02=(a02*a44);
+  a06=(a06-a02);
+  if (res[0]!=0) res[0][1]=a06;
+  a02=(a03*a19);
+  a44=(a01*a28);
+  a02=(a02+a44);
+  if (res[0]!=0) res[0][2]=a02;
+  a01=(a01*a19);
+  a03=(a03*a28);
+  a01=(a01-a03);
+  if (res[0]!=0) res[0][3]=a01;
+  a41=(-a41);
+  if (res[0]!=0) res[0][4]=a41;
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f56(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_stops_inconsistently:(x[6],p[13])->(g) */
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=arg[0]? arg[0][5] : 0;
+  a03=(a03-a04);
+  a04=(a00*a03);
+  a05=arg[1]? arg[1][9] : 0;
+  a06=(a05*a01);
+  a07=arg[0]? arg[0][3] : 0;
+  a08=(a07*a01);
+  a09=casadi_sq(a01);
+  a10=casadi_sq(a03);
+  a11=(a09+a10);
+  a08=(a08/a11);
+  a12=arg[0]? arg[0][2] : 0;
+  a13=(a12*a03);
+  a13=(a13/a11);
+  a08=(a08-a13);
+  a13=(a06*a08);
+  a04=(a04+a13);
+  a13=arg[1]? arg[1][6] : 0;
+  a14=(a13*a01);
+  a15=(a14*a08);
+  a15=(a15/a11);
+  a04=(a04+a15);
+  a15=arg[1]? arg[1][5] : 0;
+  a16=(a15*a03);
+  a12=(a12*a01);
+  a17=sqrt(a11);
+  a12=(a12/a17);
+  a07=(a07*a03);
+  a07=(a07/a17);
+  a12=(a12+a07);
+  a16=(a16*a12);
+  a16=(a16/a17);
+  a04=(a04+a16);
+  a16=arg[1]? arg[1][1] : 0;
+  a00=(a00*a16);
+  a16=(a00*a03);
+  a16=(a16/a17);
+  a04=(a04-a16);
+  a16=arg[1]? arg[1][11] : 0;
+  a04=(a04/a16);
+  a02=(a02-a04);
+  a04=(a05*a03);
+  a04=(a04*a08);
+  a02=(a02-a04);
+  a04=(a13*a03);
+  a04=(a04*a08);
+  a04=(a04/a11);
+  a02=(a02-a04);
+  a04=(a15*a01);
+  a12=(a04*a12);
+  a12=(a12/a17);
+  a02=(a02+a12);
+  a00=(a00*a01);
+  a00=(a00/a17);
+  a02=(a02-a00);
+  a04=(a04*a03);
+  a04=(a04/a11);
+  a13=(a13*a09);
+  a00=casadi_sq(a11);
+  a13=(a13/a00);
+  a05=(a05*a09);
+  a05=(a05/a11);
+  a13=(a13+a05);
+  a15=(a15*a10);
+  a15=(a15/a11);
+  a13=(a13+a15);
+  a13=(a13/a16);
+  a14=(a14*a03);
+  a14=(a14/a00);
+  a13=(a13+a14);
+  a06=(a06*a03);
+  a06=(a06/a11);
+  a13=(a13+a06);
+  a04=(a04-a13);
+  a02=(a02/a04);
+  if (res[0]!=0) res[0][0]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f57(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_stops_inconsistently_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_stops_inconsistently_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_stops_inconsistently_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_stops_inconsistently_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_stops_inconsistently_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_stops_inconsistently_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_stops_inconsistently_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_stops_inconsistently_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_stops_inconsistently_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_stops_inconsistently_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_stops_inconsistently_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled:(x[6],p[13])->(conditions[2]) */
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][9] : 0;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][3] : 0;
+  a07=(a00*a04);
+  a08=(a03*a01);
+  a09=(a06*a01);
+  a10=casadi_sq(a01);
+  a11=casadi_sq(a04);
+  a12=(a10+a11);
+  a09=(a09/a12);
+  a13=arg[0]? arg[0][2] : 0;
+  a14=(a13*a04);
+  a14=(a14/a12);
+  a09=(a09-a14);
+  a15=(a08*a09);
+  a07=(a07+a15);
+  a15=arg[1]? arg[1][6] : 0;
+  a16=(a15*a01);
+  a17=(a16*a09);
+  a17=(a17/a12);
+  a07=(a07+a17);
+  a17=arg[1]? arg[1][5] : 0;
+  a18=(a17*a04);
+  a13=(a13*a01);
+  a19=sqrt(a12);
+  a13=(a13/a19);
+  a20=(a06*a04);
+  a20=(a20/a19);
+  a20=(a13+a20);
+  a18=(a18*a20);
+  a18=(a18/a19);
+  a07=(a07+a18);
+  a18=arg[1]? arg[1][1] : 0;
+  a00=(a00*a18);
+  a18=(a00*a04);
+  a18=(a18/a19);
+  a07=(a07-a18);
+  a18=arg[1]? arg[1][11] : 0;
+  a07=(a07/a18);
+  a21=(a02-a07);
+  a22=(a05*a09);
+  a21=(a21-a22);
+  a23=(a15*a04);
+  a09=(a23*a09);
+  a09=(a09/a12);
+  a21=(a21-a09);
+  a24=(a17*a01);
+  a20=(a24*a20);
+  a20=(a20/a19);
+  a21=(a21+a20);
+  a00=(a00*a01);
+  a00=(a00/a19);
+  a21=(a21-a00);
+  a25=(a24*a04);
+  a25=(a25/a12);
+  a15=(a15*a10);
+  a26=casadi_sq(a12);
+  a15=(a15/a26);
+  a03=(a03*a10);
+  a03=(a03/a12);
+  a15=(a15+a03);
+  a17=(a17*a11);
+  a17=(a17/a12);
+  a15=(a15+a17);
+  a15=(a15/a18);
+  a16=(a16*a04);
+  a16=(a16/a26);
+  a26=(a15+a16);
+  a08=(a08*a04);
+  a08=(a08/a12);
+  a26=(a26+a08);
+  a18=(a25-a26);
+  a21=(a21/a18);
+  a21=(a06-a21);
+  a18=(a01*a21);
+  a18=(a18/a12);
+  a18=(a18-a14);
+  a17=(a05*a18);
+  a17=(a02-a17);
+  a18=(a23*a18);
+  a18=(a18/a12);
+  a17=(a17-a18);
+  a21=(a04*a21);
+  a21=(a21/a19);
+  a21=(a13+a21);
+  a21=(a24*a21);
+  a21=(a21/a19);
+  a17=(a17+a21);
+  a17=(a17-a00);
+  a17=(-a17);
+  a26=(a26-a25);
+  a17=casadi_fmin(a17,a26);
+  a17=(-a17);
+  if (res[0]!=0) res[0][0]=a17;
+  a07=(a02+a07);
+  a22=(a22-a07);
+  a22=(a22+a09);
+  a22=(a22-a20);
+  a22=(a22+a00);
+  a16=(a16-a15);
+  a16=(a16+a08);
+  a16=(a16-a25);
+  a22=(a22/a16);
+  a06=(a06-a22);
+  a01=(a01*a06);
+  a01=(a01/a12);
+  a01=(a01-a14);
+  a05=(a05*a01);
+  a05=(a05-a02);
+  a23=(a23*a01);
+  a23=(a23/a12);
+  a05=(a05+a23);
+  a04=(a04*a06);
+  a04=(a04/a19);
+  a13=(a13+a04);
+  a24=(a24*a13);
+  a24=(a24/a19);
+  a05=(a05-a24);
+  a05=(a05+a00);
+  a22=casadi_fmin(a22,a05);
+  a22=(-a22);
+  if (res[0]!=0) res[0][1]=a22;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f58(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_neg_stops_inconsistently_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50;
+  a00=arg[1]? arg[1][9] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=arg[1]? arg[1][3] : 0;
+  a03=arg[0]? arg[0][0] : 0;
+  a04=arg[0]? arg[0][4] : 0;
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=(a02*a01);
+  a06=(a00*a03);
+  a07=arg[0]? arg[0][3] : 0;
+  a08=(a07*a03);
+  a09=casadi_sq(a03);
+  a10=casadi_sq(a01);
+  a11=(a09+a10);
+  a08=(a08/a11);
+  a12=arg[0]? arg[0][2] : 0;
+  a13=(a12*a01);
+  a13=(a13/a11);
+  a14=(a08-a13);
+  a15=(a06*a14);
+  a05=(a05+a15);
+  a15=arg[1]? arg[1][6] : 0;
+  a16=(a15*a03);
+  a17=(a16*a14);
+  a17=(a17/a11);
+  a05=(a05+a17);
+  a18=arg[1]? arg[1][5] : 0;
+  a19=(a18*a01);
+  a20=(a12*a03);
+  a21=sqrt(a11);
+  a20=(a20/a21);
+  a22=(a07*a01);
+  a22=(a22/a21);
+  a23=(a20+a22);
+  a24=(a19*a23);
+  a24=(a24/a21);
+  a05=(a05+a24);
+  a25=arg[1]? arg[1][1] : 0;
+  a25=(a02*a25);
+  a26=(a25*a01);
+  a26=(a26/a21);
+  a05=(a05-a26);
+  a27=arg[1]? arg[1][11] : 0;
+  a05=(a05/a27);
+  a04=(a04-a05);
+  a05=(a00*a01);
+  a28=(a05*a14);
+  a04=(a04-a28);
+  a28=(a15*a01);
+  a29=(a28*a14);
+  a29=(a29/a11);
+  a04=(a04-a29);
+  a30=(a18*a03);
+  a31=(a30*a23);
+  a31=(a31/a21);
+  a04=(a04+a31);
+  a32=(a25*a03);
+  a32=(a32/a21);
+  a04=(a04-a32);
+  a33=(a30*a01);
+  a33=(a33/a11);
+  a34=(a15*a09);
+  a35=casadi_sq(a11);
+  a34=(a34/a35);
+  a09=(a00*a09);
+  a09=(a09/a11);
+  a36=(a34+a09);
+  a10=(a18*a10);
+  a10=(a10/a11);
+  a36=(a36+a10);
+  a36=(a36/a27);
+  a37=(a16*a01);
+  a37=(a37/a35);
+  a36=(a36+a37);
+  a38=(a06*a01);
+  a38=(a38/a11);
+  a36=(a36+a38);
+  a36=(a33-a36);
+  a04=(a04/a36);
+  a04=(a04/a36);
+  a39=(a04/a11);
+  a40=(a01*a39);
+  a41=(a00*a40);
+  a42=(a04/a35);
+  a43=(a01*a42);
+  a43=(a15*a43);
+  a41=(a41+a43);
+  a40=(a18*a40);
+  a41=(a41-a40);
+  a40=(1./a36);
+  a43=(a40/a21);
+  a43=(a25*a43);
+  a41=(a41-a43);
+  a43=(1./a21);
+  a43=(a43/a36);
+  a44=(a23*a43);
+  a44=(a18*a44);
+  a41=(a41+a44);
+  a43=(a30*a43);
+  a44=(a40/a27);
+  a45=(a44/a21);
+  a19=(a19*a45);
+  a43=(a43-a19);
+  a19=(a43/a21);
+  a46=(a12*a19);
+  a41=(a41+a46);
+  a46=(a44/a11);
+  a47=(a14*a46);
+  a47=(a15*a47);
+  a41=(a41-a47);
+  a47=(a03+a03);
+  a27=(a04/a27);
+  a48=(a27/a11);
+  a49=(a00*a48);
+  a50=(a27/a35);
+  a50=(a15*a50);
+  a49=(a49+a50);
+  a33=(a33/a11);
+  a33=(a33*a04);
+  a38=(a38/a11);
+  a38=(a38*a04);
+  a10=(a10/a11);
+  a10=(a10*a27);
+  a38=(a38+a10);
+  a09=(a09/a11);
+  a09=(a09*a27);
+  a38=(a38+a09);
+  a09=(a11+a11);
+  a37=(a37/a35);
+  a37=(a37*a04);
+  a34=(a34/a35);
+  a34=(a34*a27);
+  a37=(a37+a34);
+  a09=(a09*a37);
+  a38=(a38+a09);
+  a33=(a33-a38);
+  a29=(a29/a11);
+  a29=(a29/a36);
+  a33=(a33+a29);
+  a32=(a32/a21);
+  a32=(a32/a36);
+  a31=(a31/a21);
+  a31=(a31/a36);
+  a32=(a32-a31);
+  a26=(a26/a21);
+  a26=(a26*a44);
+  a32=(a32-a26);
+  a24=(a24/a21);
+  a24=(a24*a44);
+  a32=(a32+a24);
+  a22=(a22/a21);
+  a22=(a22*a43);
+  a32=(a32-a22);
+  a20=(a20/a21);
+  a20=(a20*a43);
+  a32=(a32-a20);
+  a21=(a21+a21);
+  a32=(a32/a21);
+  a33=(a33+a32);
+  a17=(a17/a11);
+  a17=(a17*a44);
+  a33=(a33+a17);
+  a13=(a13/a11);
+  a40=(a40/a11);
+  a28=(a28*a40);
+  a05=(a05/a36);
+  a28=(a28+a05);
+  a46=(a16*a46);
+  a28=(a28+a46);
+  a46=(a06*a44);
+  a28=(a28+a46);
+  a13=(a13*a28);
+  a33=(a33-a13);
+  a08=(a08/a11);
+  a08=(a08*a28);
+  a33=(a33+a08);
+  a49=(a49+a33);
+  a47=(a47*a49);
+  a41=(a41+a47);
+  a28=(a28/a11);
+  a11=(a07*a28);
+  a41=(a41-a11);
+  a11=(a14*a44);
+  a11=(a00*a11);
+  a41=(a41-a11);
+  a11=(a02/a36);
+  a41=(a41+a11);
+  if (res[0]!=0) res[0][0]=a41;
+  a06=(a06*a39);
+  a16=(a16*a42);
+  a06=(a06+a16);
+  a30=(a30*a39);
+  a06=(a06-a30);
+  a40=(a14*a40);
+  a15=(a15*a40);
+  a06=(a06-a15);
+  a14=(a14/a36);
+  a00=(a00*a14);
+  a06=(a06-a00);
+  a25=(a25*a45);
+  a06=(a06+a25);
+  a07=(a07*a19);
+  a06=(a06+a07);
+  a23=(a23*a45);
+  a23=(a18*a23);
+  a06=(a06-a23);
+  a12=(a12*a28);
+  a06=(a06+a12);
+  a12=(a01+a01);
+  a18=(a18*a48);
+  a18=(a18+a33);
+  a12=(a12*a18);
+  a06=(a06+a12);
+  a02=(a02*a44);
+  a06=(a06-a02);
+  if (res[0]!=0) res[0][1]=a06;
+  a02=(a03*a19);
+  a44=(a01*a28);
+  a02=(a02+a44);
+  if (res[0]!=0) res[0][2]=a02;
+  a01=(a01*a19);
+  a03=(a03*a28);
+  a01=(a01-a03);
+  if (res[0]!=0) res[0][3]=a01;
+  a41=(-a41);
+  if (res[0]!=0) res[0][4]=a41;
+  a06=(-a06);
+  if (res[0]!=0) res[0][5]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f59(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_begins:(x[6],p[13])->(g) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[1]? arg[1][5] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a0=(a0*a1);
+  a1=arg[0]? arg[0][1] : 0;
+  a2=cos(a1);
+  a3=(a0*a2);
+  a4=arg[1]? arg[1][3] : 0;
+  a5=arg[1]? arg[1][1] : 0;
+  a5=(a4*a5);
+  a6=(a5*a2);
+  a3=(a3-a6);
+  a6=arg[0]? arg[0][0] : 0;
+  a4=(a4*a6);
+  a7=(a4*a2);
+  a3=(a3+a7);
+  a7=arg[1]? arg[1][6] : 0;
+  a8=arg[0]? arg[0][3] : 0;
+  a7=(a7*a8);
+  a7=(a7/a6);
+  a1=sin(a1);
+  a9=(a7*a1);
+  a3=(a3-a9);
+  a9=arg[1]? arg[1][9] : 0;
+  a9=(a9*a8);
+  a9=(a9*a6);
+  a6=(a9*a1);
+  a3=(a3-a6);
+  a0=(a0*a1);
+  a5=(a5*a1);
+  a0=(a0-a5);
+  a4=(a4*a1);
+  a0=(a0+a4);
+  a7=(a7*a2);
+  a0=(a0+a7);
+  a9=(a9*a2);
+  a0=(a0+a9);
+  a9=arg[1]? arg[1][11] : 0;
+  a0=(a0/a9);
+  a3=(a3+a0);
+  if (res[0]!=0) res[0][0]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f60(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_begins_enabled:(x[6],p[13])->(conditions[3]) */
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=(1./a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=arg[1]? arg[1][9] : 0;
+  a02=arg[0]? arg[0][1] : 0;
+  a03=cos(a02);
+  a04=casadi_sq(a03);
+  a05=(a01*a04);
+  a06=arg[1]? arg[1][5] : 0;
+  a02=sin(a02);
+  a07=casadi_sq(a02);
+  a07=(a06*a07);
+  a05=(a05+a07);
+  a07=arg[1]? arg[1][6] : 0;
+  a08=arg[0]? arg[0][0] : 0;
+  a09=casadi_sq(a08);
+  a10=(a07/a09);
+  a04=(a10*a04);
+  a05=(a05+a04);
+  a05=(a05/a00);
+  a04=(a01*a02);
+  a04=(a04*a03);
+  a05=(a05-a04);
+  a04=(a06*a02);
+  a04=(a04*a03);
+  a05=(a05+a04);
+  a10=(a10*a02);
+  a10=(a10*a03);
+  a05=(a05-a10);
+  if (res[0]!=0) res[0][1]=a05;
+  a05=arg[0]? arg[0][2] : 0;
+  a10=(a06*a05);
+  a04=(a10*a02);
+  a11=arg[1]? arg[1][3] : 0;
+  a12=arg[1]? arg[1][1] : 0;
+  a12=(a11*a12);
+  a13=(a12*a02);
+  a14=(a04-a13);
+  a15=(a11*a08);
+  a16=(a15*a02);
+  a14=(a14+a16);
+  a17=arg[0]? arg[0][3] : 0;
+  a18=(a07*a17);
+  a19=(a18/a08);
+  a20=(a19*a03);
+  a14=(a14+a20);
+  a21=(a01*a17);
+  a22=(a21*a08);
+  a23=(a22*a03);
+  a14=(a14+a23);
+  a14=(a14/a00);
+  a24=1.0000000000000001e-09;
+  a25=arg[1]? arg[1][0] : 0;
+  a26=(a25/a11);
+  a26=sqrt(a26);
+  a24=(a24*a26);
+  a26=(a10*a03);
+  a27=(a12*a03);
+  a28=(a26-a27);
+  a29=(a15*a03);
+  a28=(a28+a29);
+  a19=(a19*a02);
+  a28=(a28-a19);
+  a22=(a22*a02);
+  a28=(a28-a22);
+  a28=(a28/a00);
+  a28=(a28-a04);
+  a28=(a28+a13);
+  a28=(a28-a16);
+  a28=(a28-a20);
+  a28=(a28-a23);
+  a28=(a17*a28);
+  a23=(a21*a09);
+  a23=(a18+a23);
+  a20=arg[1]? arg[1][4] : 0;
+  a20=(a20*a25);
+  a16=(a20*a08);
+  a16=(a16*a03);
+  a23=(a23+a16);
+  a16=2.;
+  a16=(a16*a25);
+  a16=(a16*a17);
+  a16=(a16*a08);
+  a16=(a16*a05);
+  a23=(a23+a16);
+  a16=(a25*a09);
+  a23=(a23/a16);
+  a07=(a07/a08);
+  a16=(a07*a03);
+  a01=(a01*a08);
+  a13=(a01*a03);
+  a16=(a16+a13);
+  a16=(a16/a00);
+  a07=(a07*a02);
+  a16=(a16-a07);
+  a01=(a01*a02);
+  a16=(a16-a01);
+  a23=(a23*a16);
+  a28=(a28-a23);
+  a10=(a10-a12);
+  a10=(a10+a15);
+  a20=(a20*a02);
+  a10=(a10+a20);
+  a17=casadi_sq(a17);
+  a17=(a25*a17);
+  a17=(a17*a08);
+  a10=(a10-a17);
+  a10=(a10/a25);
+  a25=(a06*a03);
+  a06=(a06/a00);
+  a06=(a06*a02);
+  a25=(a25+a06);
+  a10=(a10*a25);
+  a28=(a28-a10);
+  a10=(a11*a03);
+  a11=(a11*a02);
+  a25=(a21*a03);
+  a11=(a11+a25);
+  a18=(a18/a09);
+  a03=(a18*a03);
+  a11=(a11-a03);
+  a11=(a11/a00);
+  a10=(a10+a11);
+  a21=(a21*a02);
+  a10=(a10-a21);
+  a18=(a18*a02);
+  a10=(a10+a18);
+  a05=(a05*a10);
+  a28=(a28+a05);
+  a24=(a24*a28);
+  a14=(a14+a24);
+  a14=(a14+a26);
+  a14=(a14-a27);
+  a14=(a14+a29);
+  a14=(a14-a19);
+  a14=(a14-a22);
+  if (res[0]!=0) res[0][2]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f61(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_begins_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_begins_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_begins_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_begins_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_begins_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_begins_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_begins_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_begins_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_begins_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_begins_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_begins_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_begins_jac:(x[6],p[13])->(dg_dx[1x6,4nz]) */
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1]? arg[1][9] : 0;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=arg[1]? arg[1][11] : 0;
+  a06=(a04/a05);
+  a07=(a02*a06);
+  a08=arg[1]? arg[1][6] : 0;
+  a01=(a08*a01);
+  a09=arg[0]? arg[0][0] : 0;
+  a01=(a01/a09);
+  a10=(a01/a09);
+  a11=(a10*a06);
+  a07=(a07-a11);
+  a11=arg[1]? arg[1][3] : 0;
+  a03=sin(a03);
+  a12=(a03/a05);
+  a13=(a11*a12);
+  a07=(a07+a13);
+  a13=(a02*a03);
+  a07=(a07-a13);
+  a10=(a10*a03);
+  a07=(a07+a10);
+  a10=(a11*a04);
+  a07=(a07+a10);
+  if (res[0]!=0) res[0][0]=a07;
+  a07=(a11*a09);
+  a10=(a07/a05);
+  a13=arg[1]? arg[1][1] : 0;
+  a11=(a11*a13);
+  a13=(a11/a05);
+  a10=(a10-a13);
+  a13=arg[1]? arg[1][5] : 0;
+  a14=arg[0]? arg[0][2] : 0;
+  a14=(a13*a14);
+  a15=(a14/a05);
+  a10=(a10+a15);
+  a02=(a02*a09);
+  a10=(a10-a02);
+  a10=(a10-a01);
+  a10=(a04*a10);
+  a02=(a02/a05);
+  a01=(a01/a05);
+  a02=(a02+a01);
+  a02=(a02+a07);
+  a02=(a02-a11);
+  a02=(a02+a14);
+  a02=(a03*a02);
+  a10=(a10-a02);
+  if (res[0]!=0) res[0][1]=a10;
+  a12=(a13*a12);
+  a13=(a13*a04);
+  a12=(a12+a13);
+  if (res[0]!=0) res[0][2]=a12;
+  a12=(a09*a06);
+  a12=(a00*a12);
+  a06=(a06/a09);
+  a06=(a08*a06);
+  a12=(a12+a06);
+  a06=(a09*a03);
+  a00=(a00*a06);
+  a12=(a12-a00);
+  a03=(a03/a09);
+  a08=(a08*a03);
+  a12=(a12-a08);
+  if (res[0]!=0) res[0][3]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f62(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s13;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_inconsistent:(x[6],p[13])->(g) */
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[1]? arg[1][5] : 0;
+  a1=arg[0]? arg[0][2] : 0;
+  a0=(a0*a1);
+  a1=arg[0]? arg[0][1] : 0;
+  a2=cos(a1);
+  a3=(a0*a2);
+  a4=arg[1]? arg[1][3] : 0;
+  a5=arg[1]? arg[1][1] : 0;
+  a5=(a4*a5);
+  a6=(a5*a2);
+  a3=(a3-a6);
+  a6=arg[0]? arg[0][0] : 0;
+  a4=(a4*a6);
+  a7=(a4*a2);
+  a3=(a3+a7);
+  a7=arg[1]? arg[1][6] : 0;
+  a8=arg[0]? arg[0][3] : 0;
+  a7=(a7*a8);
+  a7=(a7/a6);
+  a1=sin(a1);
+  a9=(a7*a1);
+  a3=(a3-a9);
+  a9=arg[1]? arg[1][9] : 0;
+  a9=(a9*a8);
+  a9=(a9*a6);
+  a6=(a9*a1);
+  a3=(a3-a6);
+  a0=(a0*a1);
+  a5=(a5*a1);
+  a0=(a0-a5);
+  a4=(a4*a1);
+  a0=(a0+a4);
+  a7=(a7*a2);
+  a0=(a0+a7);
+  a9=(a9*a2);
+  a0=(a0+a9);
+  a9=arg[1]? arg[1][11] : 0;
+  a0=(a0/a9);
+  a3=(a3+a0);
+  if (res[0]!=0) res[0][0]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f63(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_inconsistent_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_inconsistent_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_inconsistent_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_inconsistent_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_inconsistent_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_inconsistent_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_inconsistent_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_inconsistent_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_inconsistent_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_inconsistent_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_inconsistent_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_inconsistent_enabled:(x[6],p[13])->(conditions[3]) */
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[1]? arg[1][11] : 0;
+  a01=(1./a00);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=1.;
+  a02=arg[1]? arg[1][9] : 0;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=casadi_sq(a04);
+  a06=(a02*a05);
+  a07=arg[1]? arg[1][5] : 0;
+  a03=sin(a03);
+  a08=casadi_sq(a03);
+  a08=(a07*a08);
+  a06=(a06+a08);
+  a08=arg[1]? arg[1][6] : 0;
+  a09=arg[0]? arg[0][0] : 0;
+  a10=casadi_sq(a09);
+  a11=(a08/a10);
+  a05=(a11*a05);
+  a06=(a06+a05);
+  a06=(a06/a00);
+  a05=(a02*a03);
+  a05=(a05*a04);
+  a06=(a06-a05);
+  a05=(a07*a03);
+  a05=(a05*a04);
+  a06=(a06+a05);
+  a11=(a11*a03);
+  a11=(a11*a04);
+  a06=(a06-a11);
+  a06=casadi_sign(a06);
+  a01=(a01-a06);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=arg[0]? arg[0][2] : 0;
+  a06=(a07*a01);
+  a11=(a06*a03);
+  a05=arg[1]? arg[1][3] : 0;
+  a12=arg[1]? arg[1][1] : 0;
+  a12=(a05*a12);
+  a13=(a12*a03);
+  a14=(a11-a13);
+  a15=(a05*a09);
+  a16=(a15*a03);
+  a14=(a14+a16);
+  a17=arg[0]? arg[0][3] : 0;
+  a18=(a08*a17);
+  a19=(a18/a09);
+  a20=(a19*a04);
+  a14=(a14+a20);
+  a21=(a02*a17);
+  a22=(a21*a09);
+  a23=(a22*a04);
+  a14=(a14+a23);
+  a14=(a14/a00);
+  a24=1.0000000000000001e-09;
+  a25=arg[1]? arg[1][0] : 0;
+  a26=(a25/a05);
+  a26=sqrt(a26);
+  a24=(a24*a26);
+  a26=(a06*a04);
+  a27=(a12*a04);
+  a28=(a26-a27);
+  a29=(a15*a04);
+  a28=(a28+a29);
+  a19=(a19*a03);
+  a28=(a28-a19);
+  a22=(a22*a03);
+  a28=(a28-a22);
+  a28=(a28/a00);
+  a28=(a28-a11);
+  a28=(a28+a13);
+  a28=(a28-a16);
+  a28=(a28-a20);
+  a28=(a28-a23);
+  a28=(a17*a28);
+  a23=(a21*a10);
+  a23=(a18+a23);
+  a20=arg[1]? arg[1][4] : 0;
+  a20=(a20*a25);
+  a16=(a20*a09);
+  a16=(a16*a04);
+  a23=(a23+a16);
+  a16=2.;
+  a16=(a16*a25);
+  a16=(a16*a17);
+  a16=(a16*a09);
+  a16=(a16*a01);
+  a23=(a23+a16);
+  a16=(a25*a10);
+  a23=(a23/a16);
+  a08=(a08/a09);
+  a16=(a08*a04);
+  a02=(a02*a09);
+  a13=(a02*a04);
+  a16=(a16+a13);
+  a16=(a16/a00);
+  a08=(a08*a03);
+  a16=(a16-a08);
+  a02=(a02*a03);
+  a16=(a16-a02);
+  a23=(a23*a16);
+  a28=(a28-a23);
+  a06=(a06-a12);
+  a06=(a06+a15);
+  a20=(a20*a03);
+  a06=(a06+a20);
+  a17=casadi_sq(a17);
+  a17=(a25*a17);
+  a17=(a17*a09);
+  a06=(a06-a17);
+  a06=(a06/a25);
+  a25=(a07*a04);
+  a07=(a07/a00);
+  a07=(a07*a03);
+  a25=(a25+a07);
+  a06=(a06*a25);
+  a28=(a28-a06);
+  a06=(a05*a04);
+  a05=(a05*a03);
+  a25=(a21*a04);
+  a05=(a05+a25);
+  a18=(a18/a10);
+  a04=(a18*a04);
+  a05=(a05-a04);
+  a05=(a05/a00);
+  a06=(a06+a05);
+  a21=(a21*a03);
+  a06=(a06-a21);
+  a18=(a18*a03);
+  a06=(a06+a18);
+  a01=(a01*a06);
+  a28=(a28+a01);
+  a24=(a24*a28);
+  a14=(a14+a24);
+  a14=(a14+a26);
+  a14=(a14-a27);
+  a14=(a14+a29);
+  a14=(a14-a19);
+  a14=(a14-a22);
+  if (res[0]!=0) res[0][2]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f64(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_inconsistent_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_inconsistent_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_inconsistent_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_inconsistent_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_inconsistent_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_inconsistent_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_inconsistent_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_inconsistent_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_inconsistent_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_inconsistent_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_inconsistent_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_inconsistent_jac:(x[6],p[13])->(dg_dx[1x6,4nz]) */
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=arg[1]? arg[1][9] : 0;
+  a01=arg[0]? arg[0][3] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=arg[1]? arg[1][11] : 0;
+  a06=(a04/a05);
+  a07=(a02*a06);
+  a08=arg[1]? arg[1][6] : 0;
+  a01=(a08*a01);
+  a09=arg[0]? arg[0][0] : 0;
+  a01=(a01/a09);
+  a10=(a01/a09);
+  a11=(a10*a06);
+  a07=(a07-a11);
+  a11=arg[1]? arg[1][3] : 0;
+  a03=sin(a03);
+  a12=(a03/a05);
+  a13=(a11*a12);
+  a07=(a07+a13);
+  a13=(a02*a03);
+  a07=(a07-a13);
+  a10=(a10*a03);
+  a07=(a07+a10);
+  a10=(a11*a04);
+  a07=(a07+a10);
+  if (res[0]!=0) res[0][0]=a07;
+  a07=(a11*a09);
+  a10=(a07/a05);
+  a13=arg[1]? arg[1][1] : 0;
+  a11=(a11*a13);
+  a13=(a11/a05);
+  a10=(a10-a13);
+  a13=arg[1]? arg[1][5] : 0;
+  a14=arg[0]? arg[0][2] : 0;
+  a14=(a13*a14);
+  a15=(a14/a05);
+  a10=(a10+a15);
+  a02=(a02*a09);
+  a10=(a10-a02);
+  a10=(a10-a01);
+  a10=(a04*a10);
+  a02=(a02/a05);
+  a01=(a01/a05);
+  a02=(a02+a01);
+  a02=(a02+a07);
+  a02=(a02-a11);
+  a02=(a02+a14);
+  a02=(a03*a02);
+  a10=(a10-a02);
+  if (res[0]!=0) res[0][1]=a10;
+  a12=(a13*a12);
+  a13=(a13*a04);
+  a12=(a12+a13);
+  if (res[0]!=0) res[0][2]=a12;
+  a12=(a09*a06);
+  a12=(a00*a12);
+  a06=(a06/a09);
+  a06=(a08*a06);
+  a12=(a12+a06);
+  a06=(a09*a03);
+  a00=(a00*a06);
+  a12=(a12-a00);
+  a03=(a03/a09);
+  a08=(a08*a03);
+  a12=(a12-a08);
+  if (res[0]!=0) res[0][3]=a12;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f65(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_inconsistent_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_inconsistent_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_inconsistent_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_inconsistent_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_inconsistent_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_inconsistent_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_inconsistent_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_inconsistent_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_inconsistent_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_inconsistent_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_inconsistent_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s13;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_inconsistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_reverses:(x[6],p[13])->(g) */
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18;
+  a00=arg[1]? arg[1][9] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][3] : 0;
+  a04=arg[0]? arg[0][0] : 0;
+  a05=arg[0]? arg[0][4] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=casadi_sq(a04);
+  a07=casadi_sq(a01);
+  a08=(a06+a07);
+  a05=(a05/a08);
+  a09=arg[0]? arg[0][2] : 0;
+  a10=(a09*a01);
+  a10=(a10/a08);
+  a05=(a05-a10);
+  a02=(a02*a05);
+  a10=arg[1]? arg[1][3] : 0;
+  a11=(a10*a04);
+  a12=(a10*a01);
+  a13=(a00*a04);
+  a14=(a13*a05);
+  a12=(a12+a14);
+  a14=arg[1]? arg[1][6] : 0;
+  a15=(a14*a04);
+  a16=(a15*a05);
+  a16=(a16/a08);
+  a12=(a12+a16);
+  a16=arg[1]? arg[1][5] : 0;
+  a17=(a16*a01);
+  a09=(a09*a04);
+  a18=sqrt(a08);
+  a09=(a09/a18);
+  a03=(a03*a01);
+  a03=(a03/a18);
+  a09=(a09+a03);
+  a17=(a17*a09);
+  a17=(a17/a18);
+  a12=(a12+a17);
+  a17=arg[1]? arg[1][1] : 0;
+  a10=(a10*a17);
+  a17=(a10*a01);
+  a17=(a17/a18);
+  a12=(a12-a17);
+  a17=arg[1]? arg[1][11] : 0;
+  a12=(a12/a17);
+  a11=(a11+a12);
+  a02=(a02-a11);
+  a11=(a14*a01);
+  a11=(a11*a05);
+  a11=(a11/a08);
+  a02=(a02+a11);
+  a11=(a16*a04);
+  a09=(a11*a09);
+  a09=(a09/a18);
+  a02=(a02-a09);
+  a10=(a10*a04);
+  a10=(a10/a18);
+  a02=(a02+a10);
+  a15=(a15*a01);
+  a10=casadi_sq(a08);
+  a15=(a15/a10);
+  a14=(a14*a06);
+  a14=(a14/a10);
+  a00=(a00*a06);
+  a00=(a00/a08);
+  a14=(a14+a00);
+  a16=(a16*a07);
+  a16=(a16/a08);
+  a14=(a14+a16);
+  a14=(a14/a17);
+  a15=(a15-a14);
+  a13=(a13*a01);
+  a13=(a13/a08);
+  a15=(a15+a13);
+  a11=(a11*a01);
+  a11=(a11/a08);
+  a15=(a15-a11);
+  a02=(a02/a15);
+  if (res[0]!=0) res[0][0]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f66(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_reverses_enabled:(x[6],p[13])->(conditions[3]) */
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=arg[1]? arg[1][9] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][0] : 0;
+  a04=arg[0]? arg[0][4] : 0;
+  a03=(a03-a04);
+  a04=arg[0]? arg[0][3] : 0;
+  a05=arg[1]? arg[1][3] : 0;
+  a06=(a05*a03);
+  a07=(a05*a01);
+  a08=(a00*a03);
+  a09=(a04*a03);
+  a10=casadi_sq(a03);
+  a11=casadi_sq(a01);
+  a12=(a10+a11);
+  a09=(a09/a12);
+  a13=arg[0]? arg[0][2] : 0;
+  a14=(a13*a01);
+  a14=(a14/a12);
+  a09=(a09-a14);
+  a15=(a08*a09);
+  a07=(a07+a15);
+  a15=arg[1]? arg[1][6] : 0;
+  a16=(a15*a03);
+  a17=(a16*a09);
+  a17=(a17/a12);
+  a07=(a07+a17);
+  a17=arg[1]? arg[1][5] : 0;
+  a18=(a17*a01);
+  a13=(a13*a03);
+  a19=sqrt(a12);
+  a13=(a13/a19);
+  a20=(a04*a01);
+  a20=(a20/a19);
+  a20=(a13+a20);
+  a18=(a18*a20);
+  a18=(a18/a19);
+  a07=(a07+a18);
+  a18=arg[1]? arg[1][1] : 0;
+  a05=(a05*a18);
+  a18=(a05*a01);
+  a18=(a18/a19);
+  a07=(a07-a18);
+  a18=arg[1]? arg[1][11] : 0;
+  a07=(a07/a18);
+  a21=(a06-a07);
+  a22=(a02*a09);
+  a21=(a21-a22);
+  a23=(a15*a01);
+  a09=(a23*a09);
+  a09=(a09/a12);
+  a21=(a21-a09);
+  a24=(a17*a03);
+  a20=(a24*a20);
+  a20=(a20/a19);
+  a21=(a21+a20);
+  a05=(a05*a03);
+  a05=(a05/a19);
+  a21=(a21-a05);
+  a25=(a24*a01);
+  a25=(a25/a12);
+  a15=(a15*a10);
+  a26=casadi_sq(a12);
+  a15=(a15/a26);
+  a00=(a00*a10);
+  a00=(a00/a12);
+  a15=(a15+a00);
+  a17=(a17*a11);
+  a17=(a17/a12);
+  a15=(a15+a17);
+  a15=(a15/a18);
+  a16=(a16*a01);
+  a16=(a16/a26);
+  a26=(a15+a16);
+  a08=(a08*a01);
+  a08=(a08/a12);
+  a26=(a26+a08);
+  a26=(a25-a26);
+  a21=(a21/a26);
+  a26=(a04-a21);
+  a18=(a03*a26);
+  a18=(a18/a12);
+  a18=(a18-a14);
+  a17=(a02*a18);
+  a17=(a17-a06);
+  a18=(a23*a18);
+  a18=(a18/a12);
+  a17=(a17+a18);
+  a26=(a01*a26);
+  a26=(a26/a19);
+  a26=(a13+a26);
+  a26=(a24*a26);
+  a26=(a26/a19);
+  a17=(a17-a26);
+  a17=(a17+a05);
+  if (res[0]!=0) res[0][0]=a17;
+  a21=(-a21);
+  if (res[0]!=0) res[0][1]=a21;
+  a07=(a06+a07);
+  a22=(a22-a07);
+  a22=(a22+a09);
+  a22=(a22-a20);
+  a22=(a22+a05);
+  a20=(a16-a15);
+  a20=(a20+a08);
+  a20=(a20-a25);
+  a22=(a22/a20);
+  a04=(a04-a22);
+  a03=(a03*a04);
+  a03=(a03/a12);
+  a03=(a03-a14);
+  a02=(a02*a03);
+  a06=(a06-a02);
+  a23=(a23*a03);
+  a23=(a23/a12);
+  a06=(a06-a23);
+  a01=(a01*a04);
+  a01=(a01/a19);
+  a13=(a13+a01);
+  a24=(a24*a13);
+  a24=(a24/a19);
+  a06=(a06+a24);
+  a06=(a06-a05);
+  a06=(-a06);
+  a15=(a15-a16);
+  a15=(a15-a08);
+  a15=(a15+a25);
+  a06=casadi_fmin(a06,a15);
+  a06=(-a06);
+  if (res[0]!=0) res[0][2]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f67(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_reverses_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_reverses_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_reverses_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_reverses_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_reverses_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_reverses_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_reverses_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_reverses_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_reverses_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_reverses_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_reverses_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s14;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_reverses_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=arg[1]? arg[1][5] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=arg[1]? arg[1][9] : 0;
+  a03=(a02*a01);
+  a04=arg[0]? arg[0][3] : 0;
+  a05=arg[0]? arg[0][0] : 0;
+  a06=arg[0]? arg[0][4] : 0;
+  a05=(a05-a06);
+  a06=(a04*a05);
+  a07=casadi_sq(a05);
+  a08=casadi_sq(a01);
+  a09=(a07+a08);
+  a06=(a06/a09);
+  a10=arg[0]? arg[0][2] : 0;
+  a11=(a10*a01);
+  a11=(a11/a09);
+  a12=(a06-a11);
+  a13=(a03*a12);
+  a14=arg[1]? arg[1][3] : 0;
+  a15=(a14*a05);
+  a16=(a14*a01);
+  a17=(a02*a05);
+  a18=(a17*a12);
+  a16=(a16+a18);
+  a18=arg[1]? arg[1][6] : 0;
+  a19=(a18*a05);
+  a20=(a19*a12);
+  a20=(a20/a09);
+  a16=(a16+a20);
+  a21=(a00*a01);
+  a22=(a10*a05);
+  a23=sqrt(a09);
+  a22=(a22/a23);
+  a24=(a04*a01);
+  a24=(a24/a23);
+  a25=(a22+a24);
+  a26=(a21*a25);
+  a26=(a26/a23);
+  a16=(a16+a26);
+  a27=arg[1]? arg[1][1] : 0;
+  a27=(a14*a27);
+  a28=(a27*a01);
+  a28=(a28/a23);
+  a16=(a16-a28);
+  a29=arg[1]? arg[1][11] : 0;
+  a16=(a16/a29);
+  a15=(a15+a16);
+  a13=(a13-a15);
+  a15=(a18*a01);
+  a16=(a15*a12);
+  a16=(a16/a09);
+  a13=(a13+a16);
+  a30=(a00*a05);
+  a31=(a30*a25);
+  a31=(a31/a23);
+  a13=(a13-a31);
+  a32=(a27*a05);
+  a32=(a32/a23);
+  a13=(a13+a32);
+  a33=(a19*a01);
+  a34=casadi_sq(a09);
+  a33=(a33/a34);
+  a35=(a18*a07);
+  a35=(a35/a34);
+  a07=(a02*a07);
+  a07=(a07/a09);
+  a36=(a35+a07);
+  a08=(a00*a08);
+  a08=(a08/a09);
+  a36=(a36+a08);
+  a36=(a36/a29);
+  a36=(a33-a36);
+  a37=(a17*a01);
+  a37=(a37/a09);
+  a36=(a36+a37);
+  a38=(a30*a01);
+  a38=(a38/a09);
+  a36=(a36-a38);
+  a13=(a13/a36);
+  a13=(a13/a36);
+  a39=(a13/a09);
+  a40=(a01*a39);
+  a41=(a00*a40);
+  a40=(a02*a40);
+  a41=(a41-a40);
+  a40=(a13/a34);
+  a42=(a01*a40);
+  a42=(a18*a42);
+  a41=(a41-a42);
+  a42=(1./a23);
+  a42=(a42/a36);
+  a42=(a27*a42);
+  a41=(a41+a42);
+  a42=(1./a36);
+  a43=(a42/a23);
+  a44=(a25*a43);
+  a44=(a00*a44);
+  a41=(a41-a44);
+  a43=(a30*a43);
+  a42=(a42/a29);
+  a44=(a42/a23);
+  a21=(a21*a44);
+  a43=(a43+a21);
+  a21=(a43/a23);
+  a45=(a10*a21);
+  a41=(a41-a45);
+  a45=(a42/a09);
+  a46=(a12*a45);
+  a46=(a18*a46);
+  a41=(a41-a46);
+  a46=(a12*a42);
+  a46=(a02*a46);
+  a41=(a41-a46);
+  a46=(a14/a36);
+  a41=(a41-a46);
+  a46=(a05+a05);
+  a29=(a13/a29);
+  a47=(a29/a09);
+  a48=(a02*a47);
+  a49=(a29/a34);
+  a49=(a18*a49);
+  a48=(a48+a49);
+  a37=(a37/a09);
+  a37=(a37*a13);
+  a38=(a38/a09);
+  a38=(a38*a13);
+  a37=(a37-a38);
+  a08=(a08/a09);
+  a08=(a08*a29);
+  a37=(a37-a08);
+  a07=(a07/a09);
+  a07=(a07*a29);
+  a37=(a37-a07);
+  a07=(a09+a09);
+  a33=(a33/a34);
+  a33=(a33*a13);
+  a35=(a35/a34);
+  a35=(a35*a29);
+  a33=(a33-a35);
+  a07=(a07*a33);
+  a37=(a37+a07);
+  a16=(a16/a09);
+  a16=(a16/a36);
+  a37=(a37-a16);
+  a31=(a31/a23);
+  a31=(a31/a36);
+  a32=(a32/a23);
+  a32=(a32/a36);
+  a31=(a31-a32);
+  a28=(a28/a23);
+  a28=(a28*a42);
+  a31=(a31-a28);
+  a26=(a26/a23);
+  a26=(a26*a42);
+  a31=(a31+a26);
+  a24=(a24/a23);
+  a24=(a24*a43);
+  a31=(a31+a24);
+  a22=(a22/a23);
+  a22=(a22*a43);
+  a31=(a31+a22);
+  a23=(a23+a23);
+  a31=(a31/a23);
+  a37=(a37+a31);
+  a20=(a20/a09);
+  a20=(a20*a42);
+  a37=(a37+a20);
+  a11=(a11/a09);
+  a20=(1./a09);
+  a20=(a20/a36);
+  a15=(a15*a20);
+  a45=(a19*a45);
+  a15=(a15-a45);
+  a45=(a17*a42);
+  a15=(a15-a45);
+  a03=(a03/a36);
+  a15=(a15+a03);
+  a11=(a11*a15);
+  a37=(a37+a11);
+  a06=(a06/a09);
+  a06=(a06*a15);
+  a37=(a37-a06);
+  a48=(a48+a37);
+  a46=(a46*a48);
+  a41=(a41+a46);
+  a15=(a15/a09);
+  a09=(a04*a15);
+  a41=(a41+a09);
+  if (res[0]!=0) res[0][0]=a41;
+  a30=(a30*a39);
+  a17=(a17*a39);
+  a30=(a30-a17);
+  a19=(a19*a40);
+  a30=(a30-a19);
+  a20=(a12*a20);
+  a18=(a18*a20);
+  a30=(a30+a18);
+  a27=(a27*a44);
+  a30=(a30+a27);
+  a04=(a04*a21);
+  a30=(a30-a04);
+  a25=(a25*a44);
+  a25=(a00*a25);
+  a30=(a30-a25);
+  a14=(a14*a42);
+  a30=(a30-a14);
+  a10=(a10*a15);
+  a30=(a30-a10);
+  a10=(a01+a01);
+  a00=(a00*a47);
+  a00=(a00+a37);
+  a10=(a10*a00);
+  a30=(a30+a10);
+  a12=(a12/a36);
+  a02=(a02*a12);
+  a30=(a30+a02);
+  if (res[0]!=0) res[0][1]=a30;
+  a02=(a05*a21);
+  a12=(a01*a15);
+  a02=(a02+a12);
+  a02=(-a02);
+  if (res[0]!=0) res[0][2]=a02;
+  a05=(a05*a15);
+  a01=(a01*a21);
+  a05=(a05-a01);
+  if (res[0]!=0) res[0][3]=a05;
+  a41=(-a41);
+  if (res[0]!=0) res[0][4]=a41;
+  a30=(-a30);
+  if (res[0]!=0) res[0][5]=a30;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f68(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_sticks:(x[6],p[13])->(g) */
+static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18;
+  a00=arg[1]? arg[1][9] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][3] : 0;
+  a04=arg[0]? arg[0][0] : 0;
+  a05=arg[0]? arg[0][4] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=casadi_sq(a04);
+  a07=casadi_sq(a01);
+  a08=(a06+a07);
+  a05=(a05/a08);
+  a09=arg[0]? arg[0][2] : 0;
+  a10=(a09*a01);
+  a10=(a10/a08);
+  a05=(a05-a10);
+  a02=(a02*a05);
+  a10=arg[1]? arg[1][3] : 0;
+  a11=(a10*a04);
+  a12=(a10*a01);
+  a13=(a00*a04);
+  a14=(a13*a05);
+  a12=(a12+a14);
+  a14=arg[1]? arg[1][6] : 0;
+  a15=(a14*a04);
+  a16=(a15*a05);
+  a16=(a16/a08);
+  a12=(a12+a16);
+  a16=arg[1]? arg[1][5] : 0;
+  a17=(a16*a01);
+  a09=(a09*a04);
+  a18=sqrt(a08);
+  a09=(a09/a18);
+  a03=(a03*a01);
+  a03=(a03/a18);
+  a09=(a09+a03);
+  a17=(a17*a09);
+  a17=(a17/a18);
+  a12=(a12+a17);
+  a17=arg[1]? arg[1][1] : 0;
+  a10=(a10*a17);
+  a17=(a10*a01);
+  a17=(a17/a18);
+  a12=(a12-a17);
+  a17=arg[1]? arg[1][11] : 0;
+  a12=(a12/a17);
+  a11=(a11+a12);
+  a02=(a02-a11);
+  a11=(a14*a01);
+  a11=(a11*a05);
+  a11=(a11/a08);
+  a02=(a02+a11);
+  a11=(a16*a04);
+  a09=(a11*a09);
+  a09=(a09/a18);
+  a02=(a02-a09);
+  a10=(a10*a04);
+  a10=(a10/a18);
+  a02=(a02+a10);
+  a15=(a15*a01);
+  a10=casadi_sq(a08);
+  a15=(a15/a10);
+  a14=(a14*a06);
+  a14=(a14/a10);
+  a00=(a00*a06);
+  a00=(a00/a08);
+  a14=(a14+a00);
+  a16=(a16*a07);
+  a16=(a16/a08);
+  a14=(a14+a16);
+  a14=(a14/a17);
+  a15=(a15-a14);
+  a13=(a13*a01);
+  a13=(a13/a08);
+  a15=(a15+a13);
+  a11=(a11*a01);
+  a11=(a11/a08);
+  a15=(a15-a11);
+  a02=(a02/a15);
+  if (res[0]!=0) res[0][0]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f69(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_sticks_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_sticks_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_sticks_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_sticks_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_sticks_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_sticks_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_sticks_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_sticks_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_sticks_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_sticks_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_sticks_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_sticks_enabled:(x[6],p[13])->(conditions[2]) */
+static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][9] : 0;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][3] : 0;
+  a07=(a06*a01);
+  a08=casadi_sq(a01);
+  a09=casadi_sq(a04);
+  a10=(a08+a09);
+  a07=(a07/a10);
+  a11=arg[0]? arg[0][2] : 0;
+  a12=(a11*a04);
+  a12=(a12/a10);
+  a07=(a07-a12);
+  a13=(a05*a07);
+  a14=(a00*a04);
+  a15=(a03*a01);
+  a16=(a15*a07);
+  a14=(a14+a16);
+  a16=arg[1]? arg[1][6] : 0;
+  a17=(a16*a01);
+  a18=(a17*a07);
+  a18=(a18/a10);
+  a14=(a14+a18);
+  a18=arg[1]? arg[1][5] : 0;
+  a19=(a18*a04);
+  a11=(a11*a01);
+  a20=sqrt(a10);
+  a11=(a11/a20);
+  a21=(a06*a04);
+  a21=(a21/a20);
+  a21=(a11+a21);
+  a19=(a19*a21);
+  a19=(a19/a20);
+  a14=(a14+a19);
+  a19=arg[1]? arg[1][1] : 0;
+  a00=(a00*a19);
+  a19=(a00*a04);
+  a19=(a19/a20);
+  a14=(a14-a19);
+  a19=arg[1]? arg[1][11] : 0;
+  a14=(a14/a19);
+  a14=(a02+a14);
+  a13=(a13-a14);
+  a14=(a16*a04);
+  a07=(a14*a07);
+  a07=(a07/a10);
+  a13=(a13+a07);
+  a07=(a18*a01);
+  a21=(a07*a21);
+  a21=(a21/a20);
+  a13=(a13-a21);
+  a00=(a00*a01);
+  a00=(a00/a20);
+  a13=(a13+a00);
+  a17=(a17*a04);
+  a21=casadi_sq(a10);
+  a17=(a17/a21);
+  a16=(a16*a08);
+  a16=(a16/a21);
+  a03=(a03*a08);
+  a03=(a03/a10);
+  a16=(a16+a03);
+  a18=(a18*a09);
+  a18=(a18/a10);
+  a16=(a16+a18);
+  a16=(a16/a19);
+  a19=(a17-a16);
+  a15=(a15*a04);
+  a15=(a15/a10);
+  a19=(a19+a15);
+  a18=(a07*a04);
+  a18=(a18/a10);
+  a19=(a19-a18);
+  a13=(a13/a19);
+  a06=(a06-a13);
+  a01=(a01*a06);
+  a01=(a01/a10);
+  a01=(a01-a12);
+  a05=(a05*a01);
+  a02=(a02-a05);
+  a14=(a14*a01);
+  a14=(a14/a10);
+  a02=(a02-a14);
+  a04=(a04*a06);
+  a04=(a04/a20);
+  a11=(a11+a04);
+  a07=(a07*a11);
+  a07=(a07/a20);
+  a02=(a02+a07);
+  a02=(a02-a00);
+  a02=(-a02);
+  if (res[0]!=0) res[0][0]=a02;
+  a16=(a16-a17);
+  a16=(a16-a15);
+  a16=(a16+a18);
+  if (res[0]!=0) res[0][1]=a16;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f70(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_sticks_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_sticks_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_sticks_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_sticks_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_sticks_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_sticks_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_sticks_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_sticks_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_sticks_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_sticks_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_sticks_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_sticks_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=arg[1]? arg[1][5] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=arg[1]? arg[1][9] : 0;
+  a03=(a02*a01);
+  a04=arg[0]? arg[0][3] : 0;
+  a05=arg[0]? arg[0][0] : 0;
+  a06=arg[0]? arg[0][4] : 0;
+  a05=(a05-a06);
+  a06=(a04*a05);
+  a07=casadi_sq(a05);
+  a08=casadi_sq(a01);
+  a09=(a07+a08);
+  a06=(a06/a09);
+  a10=arg[0]? arg[0][2] : 0;
+  a11=(a10*a01);
+  a11=(a11/a09);
+  a12=(a06-a11);
+  a13=(a03*a12);
+  a14=arg[1]? arg[1][3] : 0;
+  a15=(a14*a05);
+  a16=(a14*a01);
+  a17=(a02*a05);
+  a18=(a17*a12);
+  a16=(a16+a18);
+  a18=arg[1]? arg[1][6] : 0;
+  a19=(a18*a05);
+  a20=(a19*a12);
+  a20=(a20/a09);
+  a16=(a16+a20);
+  a21=(a00*a01);
+  a22=(a10*a05);
+  a23=sqrt(a09);
+  a22=(a22/a23);
+  a24=(a04*a01);
+  a24=(a24/a23);
+  a25=(a22+a24);
+  a26=(a21*a25);
+  a26=(a26/a23);
+  a16=(a16+a26);
+  a27=arg[1]? arg[1][1] : 0;
+  a27=(a14*a27);
+  a28=(a27*a01);
+  a28=(a28/a23);
+  a16=(a16-a28);
+  a29=arg[1]? arg[1][11] : 0;
+  a16=(a16/a29);
+  a15=(a15+a16);
+  a13=(a13-a15);
+  a15=(a18*a01);
+  a16=(a15*a12);
+  a16=(a16/a09);
+  a13=(a13+a16);
+  a30=(a00*a05);
+  a31=(a30*a25);
+  a31=(a31/a23);
+  a13=(a13-a31);
+  a32=(a27*a05);
+  a32=(a32/a23);
+  a13=(a13+a32);
+  a33=(a19*a01);
+  a34=casadi_sq(a09);
+  a33=(a33/a34);
+  a35=(a18*a07);
+  a35=(a35/a34);
+  a07=(a02*a07);
+  a07=(a07/a09);
+  a36=(a35+a07);
+  a08=(a00*a08);
+  a08=(a08/a09);
+  a36=(a36+a08);
+  a36=(a36/a29);
+  a36=(a33-a36);
+  a37=(a17*a01);
+  a37=(a37/a09);
+  a36=(a36+a37);
+  a38=(a30*a01);
+  a38=(a38/a09);
+  a36=(a36-a38);
+  a13=(a13/a36);
+  a13=(a13/a36);
+  a39=(a13/a09);
+  a40=(a01*a39);
+  a41=(a00*a40);
+  a40=(a02*a40);
+  a41=(a41-a40);
+  a40=(a13/a34);
+  a42=(a01*a40);
+  a42=(a18*a42);
+  a41=(a41-a42);
+  a42=(1./a23);
+  a42=(a42/a36);
+  a42=(a27*a42);
+  a41=(a41+a42);
+  a42=(1./a36);
+  a43=(a42/a23);
+  a44=(a25*a43);
+  a44=(a00*a44);
+  a41=(a41-a44);
+  a43=(a30*a43);
+  a42=(a42/a29);
+  a44=(a42/a23);
+  a21=(a21*a44);
+  a43=(a43+a21);
+  a21=(a43/a23);
+  a45=(a10*a21);
+  a41=(a41-a45);
+  a45=(a42/a09);
+  a46=(a12*a45);
+  a46=(a18*a46);
+  a41=(a41-a46);
+  a46=(a12*a42);
+  a46=(a02*a46);
+  a41=(a41-a46);
+  a46=(a14/a36);
+  a41=(a41-a46);
+  a46=(a05+a05);
+  a29=(a13/a29);
+  a47=(a29/a09);
+  a48=(a02*a47);
+  a49=(a29/a34);
+  a49=(a18*a49);
+  a48=(a48+a49);
+  a37=(a37/a09);
+  a37=(a37*a13);
+  a38=(a38/a09);
+  a38=(a38*a13);
+  a37=(a37-a38);
+  a08=(a08/a09);
+  a08=(a08*a29);
+  a37=(a37-a08);
+  a07=(a07/a09);
+  a07=(a07*a29);
+  a37=(a37-a07);
+  a07=(a09+a09);
+  a33=(a33/a34);
+  a33=(a33*a13);
+  a35=(a35/a34);
+  a35=(a35*a29);
+  a33=(a33-a35);
+  a07=(a07*a33);
+  a37=(a37+a07);
+  a16=(a16/a09);
+  a16=(a16/a36);
+  a37=(a37-a16);
+  a31=(a31/a23);
+  a31=(a31/a36);
+  a32=(a32/a23);
+  a32=(a32/a36);
+  a31=(a31-a32);
+  a28=(a28/a23);
+  a28=(a28*a42);
+  a31=(a31-a28);
+  a26=(a26/a23);
+  a26=(a26*a42);
+  a31=(a31+a26);
+  a24=(a24/a23);
+  a24=(a24*a43);
+  a31=(a31+a24);
+  a22=(a22/a23);
+  a22=(a22*a43);
+  a31=(a31+a22);
+  a23=(a23+a23);
+  a31=(a31/a23);
+  a37=(a37+a31);
+  a20=(a20/a09);
+  a20=(a20*a42);
+  a37=(a37+a20);
+  a11=(a11/a09);
+  a20=(1./a09);
+  a20=(a20/a36);
+  a15=(a15*a20);
+  a45=(a19*a45);
+  a15=(a15-a45);
+  a45=(a17*a42);
+  a15=(a15-a45);
+  a03=(a03/a36);
+  a15=(a15+a03);
+  a11=(a11*a15);
+  a37=(a37+a11);
+  a06=(a06/a09);
+  a06=(a06*a15);
+  a37=(a37-a06);
+  a48=(a48+a37);
+  a46=(a46*a48);
+  a41=(a41+a46);
+  a15=(a15/a09);
+  a09=(a04*a15);
+  a41=(a41+a09);
+  if (res[0]!=0) res[0][0]=a41;
+  a30=(a30*a39);
+  a17=(a17*a39);
+  a30=(a30-a17);
+  a19=(a19*a40);
+  a30=(a30-a19);
+  a20=(a12*a20);
+  a18=(a18*a20);
+  a30=(a30+a18);
+  a27=(a27*a44);
+  a30=(a30+a27);
+  a04=(a04*a21);
+  a30=(a30-a04);
+  a25=(a25*a44);
+  a25=(a00*a25);
+  a30=(a30-a25);
+  a14=(a14*a42);
+  a30=(a30-a14);
+  a10=(a10*a15);
+  a30=(a30-a10);
+  a10=(a01+a01);
+  a00=(a00*a47);
+  a00=(a00+a37);
+  a10=(a10*a00);
+  a30=(a30+a10);
+  a12=(a12/a36);
+  a02=(a02*a12);
+  a30=(a30+a02);
+  if (res[0]!=0) res[0][1]=a30;
+  a02=(a05*a21);
+  a12=(a01*a15);
+  a02=(a02+a12);
+  a02=(-a02);
+  if (res[0]!=0) res[0][2]=a02;
+  a05=(a05*a15);
+  a01=(a01*a21);
+  a05=(a05-a01);
+  if (res[0]!=0) res[0][3]=a05;
+  a41=(-a41);
+  if (res[0]!=0) res[0][4]=a41;
+  a30=(-a30);
+  if (res[0]!=0) res[0][5]=a30;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f71(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_stops_inconsistently:(x[6],p[13])->(g) */
+static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18;
+  a00=arg[1]? arg[1][9] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][3] : 0;
+  a04=arg[0]? arg[0][0] : 0;
+  a05=arg[0]? arg[0][4] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=casadi_sq(a04);
+  a07=casadi_sq(a01);
+  a08=(a06+a07);
+  a05=(a05/a08);
+  a09=arg[0]? arg[0][2] : 0;
+  a10=(a09*a01);
+  a10=(a10/a08);
+  a05=(a05-a10);
+  a02=(a02*a05);
+  a10=arg[1]? arg[1][3] : 0;
+  a11=(a10*a04);
+  a12=(a10*a01);
+  a13=(a00*a04);
+  a14=(a13*a05);
+  a12=(a12+a14);
+  a14=arg[1]? arg[1][6] : 0;
+  a15=(a14*a04);
+  a16=(a15*a05);
+  a16=(a16/a08);
+  a12=(a12+a16);
+  a16=arg[1]? arg[1][5] : 0;
+  a17=(a16*a01);
+  a09=(a09*a04);
+  a18=sqrt(a08);
+  a09=(a09/a18);
+  a03=(a03*a01);
+  a03=(a03/a18);
+  a09=(a09+a03);
+  a17=(a17*a09);
+  a17=(a17/a18);
+  a12=(a12+a17);
+  a17=arg[1]? arg[1][1] : 0;
+  a10=(a10*a17);
+  a17=(a10*a01);
+  a17=(a17/a18);
+  a12=(a12-a17);
+  a17=arg[1]? arg[1][11] : 0;
+  a12=(a12/a17);
+  a11=(a11+a12);
+  a02=(a02-a11);
+  a11=(a14*a01);
+  a11=(a11*a05);
+  a11=(a11/a08);
+  a02=(a02+a11);
+  a11=(a16*a04);
+  a09=(a11*a09);
+  a09=(a09/a18);
+  a02=(a02-a09);
+  a10=(a10*a04);
+  a10=(a10/a18);
+  a02=(a02+a10);
+  a15=(a15*a01);
+  a10=casadi_sq(a08);
+  a15=(a15/a10);
+  a14=(a14*a06);
+  a14=(a14/a10);
+  a00=(a00*a06);
+  a00=(a00/a08);
+  a14=(a14+a00);
+  a16=(a16*a07);
+  a16=(a16/a08);
+  a14=(a14+a16);
+  a14=(a14/a17);
+  a15=(a15-a14);
+  a13=(a13*a01);
+  a13=(a13/a08);
+  a15=(a15+a13);
+  a11=(a11*a01);
+  a11=(a11/a08);
+  a15=(a15-a11);
+  a02=(a02/a15);
+  if (res[0]!=0) res[0][0]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f72(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_stops_inconsistently_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_stops_inconsistently_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_stops_inconsistently_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_stops_inconsistently_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_stops_inconsistently_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_stops_inconsistently_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_stops_inconsistently_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_stops_inconsistently_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_stops_inconsistently_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "g";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_stops_inconsistently_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_stops_inconsistently_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled:(x[6],p[13])->(conditions[2]) */
+static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][9] : 0;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][3] : 0;
+  a07=(a06*a01);
+  a08=casadi_sq(a01);
+  a09=casadi_sq(a04);
+  a10=(a08+a09);
+  a07=(a07/a10);
+  a11=arg[0]? arg[0][2] : 0;
+  a12=(a11*a04);
+  a12=(a12/a10);
+  a07=(a07-a12);
+  a13=(a05*a07);
+  a14=(a00*a04);
+  a15=(a03*a01);
+  a16=(a15*a07);
+  a14=(a14+a16);
+  a16=arg[1]? arg[1][6] : 0;
+  a17=(a16*a01);
+  a18=(a17*a07);
+  a18=(a18/a10);
+  a14=(a14+a18);
+  a18=arg[1]? arg[1][5] : 0;
+  a19=(a18*a04);
+  a11=(a11*a01);
+  a20=sqrt(a10);
+  a11=(a11/a20);
+  a21=(a06*a04);
+  a21=(a21/a20);
+  a21=(a11+a21);
+  a19=(a19*a21);
+  a19=(a19/a20);
+  a14=(a14+a19);
+  a19=arg[1]? arg[1][1] : 0;
+  a00=(a00*a19);
+  a19=(a00*a04);
+  a19=(a19/a20);
+  a14=(a14-a19);
+  a19=arg[1]? arg[1][11] : 0;
+  a14=(a14/a19);
+  a22=(a02+a14);
+  a22=(a13-a22);
+  a23=(a16*a04);
+  a07=(a23*a07);
+  a07=(a07/a10);
+  a22=(a22+a07);
+  a24=(a18*a01);
+  a21=(a24*a21);
+  a21=(a21/a20);
+  a22=(a22-a21);
+  a00=(a00*a01);
+  a00=(a00/a20);
+  a22=(a22+a00);
+  a17=(a17*a04);
+  a25=casadi_sq(a10);
+  a17=(a17/a25);
+  a16=(a16*a08);
+  a16=(a16/a25);
+  a03=(a03*a08);
+  a03=(a03/a10);
+  a16=(a16+a03);
+  a18=(a18*a09);
+  a18=(a18/a10);
+  a16=(a16+a18);
+  a16=(a16/a19);
+  a19=(a17-a16);
+  a15=(a15*a04);
+  a15=(a15/a10);
+  a19=(a19+a15);
+  a18=(a24*a04);
+  a18=(a18/a10);
+  a19=(a19-a18);
+  a22=(a22/a19);
+  a22=(a06-a22);
+  a19=(a01*a22);
+  a19=(a19/a10);
+  a19=(a19-a12);
+  a09=(a05*a19);
+  a09=(a02-a09);
+  a19=(a23*a19);
+  a19=(a19/a10);
+  a09=(a09-a19);
+  a22=(a04*a22);
+  a22=(a22/a20);
+  a22=(a11+a22);
+  a22=(a24*a22);
+  a22=(a22/a20);
+  a09=(a09+a22);
+  a09=(a09-a00);
+  a09=(-a09);
+  a22=(a16-a17);
+  a22=(a22-a15);
+  a22=(a22+a18);
+  a09=casadi_fmin(a09,a22);
+  a09=(-a09);
+  if (res[0]!=0) res[0][0]=a09;
+  a14=(a02-a14);
+  a14=(a14-a13);
+  a14=(a14-a07);
+  a14=(a14+a21);
+  a14=(a14-a00);
+  a16=(a16+a17);
+  a16=(a16+a15);
+  a18=(a18-a16);
+  a14=(a14/a18);
+  a18=(-a14);
+  a06=(a06-a14);
+  a01=(a01*a06);
+  a01=(a01/a10);
+  a01=(a01-a12);
+  a05=(a05*a01);
+  a05=(a05-a02);
+  a23=(a23*a01);
+  a23=(a23/a10);
+  a05=(a05+a23);
+  a04=(a04*a06);
+  a04=(a04/a20);
+  a11=(a11+a04);
+  a24=(a24*a11);
+  a24=(a24/a20);
+  a05=(a05-a24);
+  a05=(a05+a00);
+  a18=casadi_fmin(a18,a05);
+  a18=(-a18);
+  if (res[0]!=0) res[0][1]=a18;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f73(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "conditions";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_stance_slip_pos_stops_inconsistently_jac:(x[6],p[13])->(dg_dx[1x6]) */
+static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49;
+  a00=arg[1]? arg[1][5] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[0]? arg[0][5] : 0;
+  a01=(a01-a02);
+  a02=arg[1]? arg[1][9] : 0;
+  a03=(a02*a01);
+  a04=arg[0]? arg[0][3] : 0;
+  a05=arg[0]? arg[0][0] : 0;
+  a06=arg[0]? arg[0][4] : 0;
+  a05=(a05-a06);
+  a06=(a04*a05);
+  a07=casadi_sq(a05);
+  a08=casadi_sq(a01);
+  a09=(a07+a08);
+  a06=(a06/a09);
+  a10=arg[0]? arg[0][2] : 0;
+  a11=(a10*a01);
+  a11=(a11/a09);
+  a12=(a06-a11);
+  a13=(a03*a12);
+  a14=arg[1]? arg[1][3] : 0;
+  a15=(a14*a05);
+  a16=(a14*a01);
+  a17=(a02*a05);
+  a18=(a17*a12);
+  a16=(a16+a18);
+  a18=arg[1]? arg[1][6] : 0;
+  a19=(a18*a05);
+  a20=(a19*a12);
+  a20=(a20/a09);
+  a16=(a16+a20);
+  a21=(a00*a01);
+  a22=(a10*a05);
+  a23=sqrt(a09);
+  a22=(a22/a23);
+  a24=(a04*a01);
+  a24=(a24/a23);
+  a25=(a22+a24);
+  a26=(a21*a25);
+  a26=(a26/a23);
+  a16=(a16+a26);
+  a27=arg[1]? arg[1][1] : 0;
+  a27=(a14*a27);
+  a28=(a27*a01);
+  a28=(a28/a23);
+  a16=(a16-a28);
+  a29=arg[1]? arg[1][11] : 0;
+  a16=(a16/a29);
+  a15=(a15+a16);
+  a13=(a13-a15);
+  a15=(a18*a01);
+  a16=(a15*a12);
+  a16=(a16/a09);
+  a13=(a13+a16);
+  a30=(a00*a05);
+  a31=(a30*a25);
+  a31=(a31/a23);
+  a13=(a13-a31);
+  a32=(a27*a05);
+  a32=(a32/a23);
+  a13=(a13+a32);
+  a33=(a19*a01);
+  a34=casadi_sq(a09);
+  a33=(a33/a34);
+  a35=(a18*a07);
+  a35=(a35/a34);
+  a07=(a02*a07);
+  a07=(a07/a09);
+  a36=(a35+a07);
+  a08=(a00*a08);
+  a08=(a08/a09);
+  a36=(a36+a08);
+  a36=(a36/a29);
+  a36=(a33-a36);
+  a37=(a17*a01);
+  a37=(a37/a09);
+  a36=(a36+a37);
+  a38=(a30*a01);
+  a38=(a38/a09);
+  a36=(a36-a38);
+  a13=(a13/a36);
+  a13=(a13/a36);
+  a39=(a13/a09);
+  a40=(a01*a39);
+  a41=(a00*a40);
+  a40=(a02*a40);
+  a41=(a41-a40);
+  a40=(a13/a34);
+  a42=(a01*a40);
+  a42=(a18*a42);
+  a41=(a41-a42);
+  a42=(1./a23);
+  a42=(a42/a36);
+  a42=(a27*a42);
+  a41=(a41+a42);
+  a42=(1./a36);
+  a43=(a42/a23);
+  a44=(a25*a43);
+  a44=(a00*a44);
+  a41=(a41-a44);
+  a43=(a30*a43);
+  a42=(a42/a29);
+  a44=(a42/a23);
+  a21=(a21*a44);
+  a43=(a43+a21);
+  a21=(a43/a23);
+  a45=(a10*a21);
+  a41=(a41-a45);
+  a45=(a42/a09);
+  a46=(a12*a45);
+  a46=(a18*a46);
+  a41=(a41-a46);
+  a46=(a12*a42);
+  a46=(a02*a46);
+  a41=(a41-a46);
+  a46=(a14/a36);
+  a41=(a41-a46);
+  a46=(a05+a05);
+  a29=(a13/a29);
+  a47=(a29/a09);
+  a48=(a02*a47);
+  a49=(a29/a34);
+  a49=(a18*a49);
+  a48=(a48+a49);
+  a37=(a37/a09);
+  a37=(a37*a13);
+  a38=(a38/a09);
+  a38=(a38*a13);
+  a37=(a37-a38);
+  a08=(a08/a09);
+  a08=(a08*a29);
+  a37=(a37-a08);
+  a07=(a07/a09);
+  a07=(a07*a29);
+  a37=(a37-a07);
+  a07=(a09+a09);
+  a33=(a33/a34);
+  a33=(a33*a13);
+  a35=(a35/a34);
+  a35=(a35*a29);
+  a33=(a33-a35);
+  a07=(a07*a33);
+  a37=(a37+a07);
+  a16=(a16/a09);
+  a16=(a16/a36);
+  a37=(a37-a16);
+  a31=(a31/a23);
+  a31=(a31/a36);
+  a32=(a32/a23);
+  a32=(a32/a36);
+  a31=(a31-a32);
+  a28=(a28/a23);
+  a28=(a28*a42);
+  a31=(a31-a28);
+  a26=(a26/a23);
+  a26=(a26*a42);
+  a31=(a31+a26);
+  a24=(a24/a23);
+  a24=(a24*a43);
+  a31=(a31+a24);
+  a22=(a22/a23);
+  a22=(a22*a43);
+  a31=(a31+a22);
+  a23=(a23+a23);
+  a31=(a31/a23);
+  a37=(a37+a31);
+  a20=(a20/a09);
+  a20=(a20*a42);
+  a37=(a37+a20);
+  a11=(a11/a09);
+  a20=(1./a09);
+  a20=(a20/a36);
+  a15=(a15*a20);
+  a45=(a19*a45);
+  a15=(a15-a45);
+  a45=(a17*a42);
+  a15=(a15-a45);
+  a03=(a03/a36);
+  a15=(a15+a03);
+  a11=(a11*a15);
+  a37=(a37+a11);
+  a06=(a06/a09);
+  a06=(a06*a15);
+  a37=(a37-a06);
+  a48=(a48+a37);
+  a46=(a46*a48);
+  a41=(a41+a46);
+  a15=(a15/a09);
+  a09=(a04*a15);
+  a41=(a41+a09);
+  if (res[0]!=0) res[0][0]=a41;
+  a30=(a30*a39);
+  a17=(a17*a39);
+  a30=(a30-a17);
+  a19=(a19*a40);
+  a30=(a30-a19);
+  a20=(a12*a20);
+  a18=(a18*a20);
+  a30=(a30+a18);
+  a27=(a27*a44);
+  a30=(a30+a27);
+  a04=(a04*a21);
+  a30=(a30-a04);
+  a25=(a25*a44);
+  a25=(a00*a25);
+  a30=(a30-a25);
+  a14=(a14*a42);
+  a30=(a30-a14);
+  a10=(a10*a15);
+  a30=(a30-a10);
+  a10=(a01+a01);
+  a00=(a00*a47);
+  a00=(a00+a37);
+  a10=(a10*a00);
+  a30=(a30+a10);
+  a12=(a12/a36);
+  a02=(a02*a12);
+  a30=(a30+a02);
+  if (res[0]!=0) res[0][1]=a30;
+  a02=(a05*a21);
+  a12=(a01*a15);
+  a02=(a02+a12);
+  a02=(-a02);
+  if (res[0]!=0) res[0][2]=a02;
+  a05=(a05*a15);
+  a01=(a01*a21);
+  a05=(a05-a01);
+  if (res[0]!=0) res[0][3]=a05;
+  a41=(-a41);
+  if (res[0]!=0) res[0][4]=a41;
+  a30=(-a30);
+  if (res[0]!=0) res[0][5]=a30;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f74(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dg_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s12;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_guard_touchdown:(x[4],p[13])->(g) */
+static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2845,7 +13013,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=arg[1]? arg[1][8] : 0;
   a1=(a1*a2);
   a2=arg[1]? arg[1][7] : 0;
-  a3=arg[1]? arg[1][11] : 0;
+  a3=arg[1]? arg[1][12] : 0;
   a4=arg[0]? arg[0][3] : 0;
   a3=(a3*a4);
   a2=(a2-a3);
@@ -2857,7 +13025,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f75(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_alloc_mem(void) {
@@ -2943,8 +13111,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_guard_touchdown_jac:(x[4],p[12])->(dg_dx[1x4,2nz]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_guard_touchdown_jac:(x[4],p[13])->(dg_dx[1x4,2nz]) */
+static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -2955,7 +13123,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a1=arg[1]? arg[1][8] : 0;
   a0=(a0*a1);
   a1=arg[1]? arg[1][7] : 0;
-  a2=arg[1]? arg[1][11] : 0;
+  a2=arg[1]? arg[1][12] : 0;
   a3=arg[0]? arg[0][3] : 0;
   a3=(a2*a3);
   a1=(a1-a3);
@@ -2967,7 +13135,7 @@ static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f76(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac_alloc_mem(void) {
@@ -3032,7 +13200,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_guard_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s12;
+    case 0: return casadi_s15;
     default: return 0;
   }
 }
@@ -3053,8 +13221,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_guard_touchdown_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_params_to_groups:(p[12])->(groups[9]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_params_to_groups:(p[13])->(groups[10]) */
+static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3088,20 +13256,22 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][4]=a0;
   a0=arg[0]? arg[0][7] : 0;
   if (res[0]!=0) res[0][5]=a0;
-  a0=arg[0]? arg[0][11] : 0;
+  a0=arg[0]? arg[0][12] : 0;
   a1=(a1*a2);
   a1=sqrt(a1);
   a0=(a0*a1);
   if (res[0]!=0) res[0][6]=a0;
   a0=arg[0]? arg[0][8] : 0;
   if (res[0]!=0) res[0][7]=a0;
-  a0=arg[0]? arg[0][10] : 0;
+  a0=arg[0]? arg[0][11] : 0;
   if (res[0]!=0) res[0][8]=a0;
+  a0=arg[0]? arg[0][10] : 0;
+  if (res[0]!=0) res[0][9]=a0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f77(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups_alloc_mem(void) {
@@ -3185,8 +13355,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_params_to_groups_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* parkourbot_reset_liftoff:(x[6],p[12])->(x_plus[4]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_reset_liftoff:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3218,7 +13388,7 @@ static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f28(arg, res, iw, w, mem);
+  return casadi_f78(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_alloc_mem(void) {
@@ -3304,8 +13474,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_reset_liftoff_jac:(x[6],p[12])->(dxplus_dx[4x6,14nz]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_reset_liftoff_jac:(x[6],p[13])->(dxplus_dx[4x6,14nz]) */
+static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3352,7 +13522,7 @@ static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f29(arg, res, iw, w, mem);
+  return casadi_f79(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac_alloc_mem(void) {
@@ -3417,7 +13587,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_jac_sparsity_in(
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -3438,8 +13608,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_jac_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_reset_liftoff_leg_unloaded:(x[6],p[12])->(x_plus[4]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_reset_liftoff_leg_unloaded:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3471,7 +13641,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f30(arg, res, iw, w, mem);
+  return casadi_f80(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_alloc_mem(void) {
@@ -3557,8 +13727,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_work_bytes(casadi
   return 0;
 }
 
-/* parkourbot_reset_liftoff_leg_unloaded_jac:(x[6],p[12])->(dxplus_dx[4x6,14nz]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_reset_liftoff_leg_unloaded_jac:(x[6],p[13])->(dxplus_dx[4x6,14nz]) */
+static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3605,7 +13775,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f31(arg, res, iw, w, mem);
+  return casadi_f81(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_jac_alloc_mem(void) {
@@ -3670,7 +13840,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_jac
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -3691,8 +13861,832 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_jac_work_bytes(ca
   return 0;
 }
 
-/* parkourbot_reset_liftoff_unloaded:(x[6],p[12])->(x_plus[4]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f82(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac:(x[6],p[13])->(dxplus_dx[4x6,4nz]) */
+static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f83(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s17;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f84(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac:(x[6],p[13])->(dxplus_dx[4x6,4nz]) */
+static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f85(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s17;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_stance_slip_neg:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f86(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_stance_slip_neg_jac:(x[6],p[13])->(dxplus_dx[4x6,4nz]) */
+static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f87(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s17;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_stance_slip_pos:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f88(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_stance_slip_pos_jac:(x[6],p[13])->(dxplus_dx[4x6,4nz]) */
+static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f89(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s17;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_unloaded:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3724,7 +14718,7 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f32(arg, res, iw, w, mem);
+  return casadi_f90(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_alloc_mem(void) {
@@ -3810,8 +14804,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_work_bytes(casadi_int
   return 0;
 }
 
-/* parkourbot_reset_liftoff_unloaded_jac:(x[6],p[12])->(dxplus_dx[4x6,14nz]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_reset_liftoff_unloaded_jac:(x[6],p[13])->(dxplus_dx[4x6,14nz]) */
+static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3858,7 +14852,7 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f91(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_jac_alloc_mem(void) {
@@ -3923,7 +14917,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_jac_spa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s13;
+    case 0: return casadi_s16;
     default: return 0;
   }
 }
@@ -3944,8 +14938,2214 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_jac_work_bytes(casadi
   return 0;
 }
 
-/* parkourbot_reset_touchdown:(x[4],p[12])->(x_plus[6]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_reset_liftoff_unloaded_stance_slip_neg:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f92(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_neg_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_neg_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_neg_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_neg_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_neg_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_neg_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_neg_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_neg_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_neg_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_unloaded_stance_slip_neg_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_unloaded_stance_slip_neg_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_unloaded_stance_slip_neg_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_neg_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_neg_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac:(x[6],p[13])->(dxplus_dx[4x6,4nz]) */
+static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f93(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s17;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_unloaded_stance_slip_pos:(x[6],p[13])->(x_plus[4]) */
+static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f94(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_pos_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_pos_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_pos_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_pos_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_pos_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_pos_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_pos_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_pos_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_pos_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_unloaded_stance_slip_pos_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_unloaded_stance_slip_pos_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_unloaded_stance_slip_pos_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_pos_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_pos_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac:(x[6],p[13])->(dxplus_dx[4x6,4nz]) */
+static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f95(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s17;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_stance_slip_neg_begins:(x[6],p[13])->(x_plus[6]) */
+static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0]? arg[0][4] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=arg[0]? arg[0][1] : 0;
+  a3=cos(a2);
+  a4=(a1*a3);
+  a4=(a0+a4);
+  if (res[0]!=0) res[0][0]=a4;
+  a4=arg[0]? arg[0][5] : 0;
+  a2=sin(a2);
+  a5=(a1*a2);
+  a5=(a4+a5);
+  if (res[0]!=0) res[0][1]=a5;
+  a5=arg[0]? arg[0][2] : 0;
+  a6=(a5*a3);
+  a7=arg[0]? arg[0][3] : 0;
+  a7=(a7*a1);
+  a1=(a7*a2);
+  a6=(a6-a1);
+  if (res[0]!=0) res[0][2]=a6;
+  a5=(a5*a2);
+  a7=(a7*a3);
+  a5=(a5+a7);
+  if (res[0]!=0) res[0][3]=a5;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f96(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_neg_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_neg_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_stance_slip_neg_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_neg_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_neg_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_neg_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_neg_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_stance_slip_neg_begins_jac:(x[6],p[13])->(dxplus_dx[6x6,16nz]) */
+static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[0]? arg[0][1] : 0;
+  a1=cos(a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a0=sin(a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=arg[0]? arg[0][3] : 0;
+  a3=(a0*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  a3=(a1*a2);
+  if (res[0]!=0) res[0][3]=a3;
+  a3=arg[0]? arg[0][0] : 0;
+  a4=(a3*a0);
+  a4=(-a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a4=(a3*a1);
+  if (res[0]!=0) res[0][5]=a4;
+  a4=arg[0]? arg[0][2] : 0;
+  a5=(a4*a0);
+  a2=(a2*a3);
+  a6=(a2*a1);
+  a5=(a5+a6);
+  a5=(-a5);
+  if (res[0]!=0) res[0][6]=a5;
+  a4=(a4*a1);
+  a2=(a2*a0);
+  a4=(a4-a2);
+  if (res[0]!=0) res[0][7]=a4;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a0;
+  a0=(a0*a3);
+  a0=(-a0);
+  if (res[0]!=0) res[0][10]=a0;
+  a1=(a1*a3);
+  if (res[0]!=0) res[0][11]=a1;
+  a1=1.;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f97(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_neg_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_neg_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_stance_slip_neg_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_neg_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_neg_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_neg_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_neg_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_stance_slip_neg_reverses:(x[6],p[13])->(x_plus[6]) */
+static int casadi_f98(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f98(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_neg_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_neg_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_stance_slip_neg_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_neg_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_neg_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_neg_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_neg_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_stance_slip_neg_reverses_jac:(x[6],p[13])->(dxplus_dx[6x6,6nz]) */
+static int casadi_f99(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f99(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_neg_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_neg_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_stance_slip_neg_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_neg_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_neg_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_neg_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s19;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_stance_slip_neg_sticks:(x[6],p[13])->(x_plus[6]) */
+static int casadi_f100(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[0]? arg[0][4] : 0;
+  a2=(a0-a1);
+  a3=casadi_sq(a2);
+  a4=arg[0]? arg[0][1] : 0;
+  a5=arg[0]? arg[0][5] : 0;
+  a6=(a4-a5);
+  a7=casadi_sq(a6);
+  a3=(a3+a7);
+  a3=sqrt(a3);
+  if (res[0]!=0) res[0][0]=a3;
+  a6=atan2(a6,a2);
+  if (res[0]!=0) res[0][1]=a6;
+  a6=arg[0]? arg[0][2] : 0;
+  a2=(a0*a6);
+  a3=casadi_sq(a0);
+  a7=casadi_sq(a1);
+  a3=(a3+a7);
+  a7=casadi_sq(a4);
+  a3=(a3+a7);
+  a7=casadi_sq(a5);
+  a3=(a3+a7);
+  a7=-2.;
+  a8=(a7*a0);
+  a8=(a8*a1);
+  a3=(a3+a8);
+  a7=(a7*a4);
+  a7=(a7*a5);
+  a3=(a3+a7);
+  a7=sqrt(a3);
+  a2=(a2/a7);
+  a8=(a6*a1);
+  a8=(a8/a7);
+  a2=(a2-a8);
+  a8=arg[0]? arg[0][3] : 0;
+  a9=(a4*a8);
+  a9=(a9/a7);
+  a2=(a2+a9);
+  a9=(a8*a5);
+  a9=(a9/a7);
+  a2=(a2-a9);
+  if (res[0]!=0) res[0][2]=a2;
+  a0=(a0*a8);
+  a0=(a0/a3);
+  a4=(a6*a4);
+  a4=(a4/a3);
+  a0=(a0-a4);
+  a6=(a6*a5);
+  a6=(a6/a3);
+  a0=(a0+a6);
+  a8=(a1*a8);
+  a8=(a8/a3);
+  a0=(a0-a8);
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a5;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f100(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_sticks_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_sticks_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_sticks_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_sticks_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_sticks_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_sticks_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_sticks_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_neg_sticks_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_neg_sticks_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_stance_slip_neg_sticks_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_neg_sticks_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_neg_sticks_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_neg_sticks_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_neg_sticks_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_stance_slip_neg_sticks_jac:(x[6],p[13])->(dxplus_dx[6x6,22nz]) */
+static int casadi_f101(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[0]? arg[0][4] : 0;
+  a02=(a00-a01);
+  a03=casadi_sq(a02);
+  a04=arg[0]? arg[0][1] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a06=(a04-a05);
+  a07=casadi_sq(a06);
+  a08=(a03+a07);
+  a08=sqrt(a08);
+  a09=(a02/a08);
+  if (res[0]!=0) res[0][0]=a09;
+  a07=(a07+a03);
+  a03=(a06/a07);
+  a10=(-a03);
+  if (res[0]!=0) res[0][1]=a10;
+  a10=arg[0]? arg[0][2] : 0;
+  a11=casadi_sq(a00);
+  a12=casadi_sq(a01);
+  a11=(a11+a12);
+  a12=casadi_sq(a04);
+  a11=(a11+a12);
+  a12=casadi_sq(a05);
+  a11=(a11+a12);
+  a12=-2.;
+  a13=(a12*a00);
+  a14=(a13*a01);
+  a11=(a11+a14);
+  a14=(a12*a04);
+  a15=(a14*a05);
+  a11=(a11+a15);
+  a15=sqrt(a11);
+  a16=(a10/a15);
+  a17=(a00*a10);
+  a17=(a17/a15);
+  a17=(a17/a15);
+  a18=(a00+a00);
+  a19=(a12*a01);
+  a18=(a18+a19);
+  a19=(a15+a15);
+  a20=(a18/a19);
+  a21=(a17*a20);
+  a21=(a16-a21);
+  a22=(a10*a01);
+  a22=(a22/a15);
+  a22=(a22/a15);
+  a23=(a22*a20);
+  a21=(a21+a23);
+  a23=arg[0]? arg[0][3] : 0;
+  a24=(a04*a23);
+  a24=(a24/a15);
+  a24=(a24/a15);
+  a25=(a24*a20);
+  a21=(a21-a25);
+  a25=(a23*a05);
+  a25=(a25/a15);
+  a25=(a25/a15);
+  a20=(a25*a20);
+  a21=(a21+a20);
+  if (res[0]!=0) res[0][2]=a21;
+  a21=(a23/a11);
+  a20=(a00*a23);
+  a20=(a20/a11);
+  a20=(a20/a11);
+  a26=(a20*a18);
+  a26=(a21-a26);
+  a27=(a10*a04);
+  a27=(a27/a11);
+  a27=(a27/a11);
+  a28=(a27*a18);
+  a26=(a26+a28);
+  a28=(a10*a05);
+  a28=(a28/a11);
+  a28=(a28/a11);
+  a29=(a28*a18);
+  a26=(a26-a29);
+  a29=(a01*a23);
+  a29=(a29/a11);
+  a29=(a29/a11);
+  a18=(a29*a18);
+  a26=(a26+a18);
+  if (res[0]!=0) res[0][3]=a26;
+  a06=(a06/a08);
+  if (res[0]!=0) res[0][4]=a06;
+  a02=(a02/a07);
+  if (res[0]!=0) res[0][5]=a02;
+  a07=(a04+a04);
+  a12=(a12*a05);
+  a07=(a07+a12);
+  a12=(a07/a19);
+  a08=(a22*a12);
+  a26=(a17*a12);
+  a08=(a08-a26);
+  a23=(a23/a15);
+  a26=(a24*a12);
+  a26=(a23-a26);
+  a08=(a08+a26);
+  a12=(a25*a12);
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][6]=a08;
+  a08=(a29*a07);
+  a12=(a20*a07);
+  a10=(a10/a11);
+  a26=(a27*a07);
+  a26=(a10-a26);
+  a12=(a12+a26);
+  a07=(a28*a07);
+  a12=(a12+a07);
+  a08=(a08-a12);
+  if (res[0]!=0) res[0][7]=a08;
+  a08=(a00/a15);
+  a12=(a01/a15);
+  a08=(a08-a12);
+  if (res[0]!=0) res[0][8]=a08;
+  a08=(a05/a11);
+  a12=(a04/a11);
+  a08=(a08-a12);
+  if (res[0]!=0) res[0][9]=a08;
+  a04=(a04/a15);
+  a15=(a05/a15);
+  a04=(a04-a15);
+  if (res[0]!=0) res[0][10]=a04;
+  a00=(a00/a11);
+  a11=(a01/a11);
+  a00=(a00-a11);
+  if (res[0]!=0) res[0][11]=a00;
+  a09=(-a09);
+  if (res[0]!=0) res[0][12]=a09;
+  if (res[0]!=0) res[0][13]=a03;
+  a01=(a01+a01);
+  a01=(a01+a13);
+  a13=(a01/a19);
+  a03=(a25*a13);
+  a09=(a17*a13);
+  a00=(a22*a13);
+  a16=(a16-a00);
+  a09=(a09+a16);
+  a13=(a24*a13);
+  a09=(a09+a13);
+  a03=(a03-a09);
+  if (res[0]!=0) res[0][14]=a03;
+  a03=(a27*a01);
+  a09=(a20*a01);
+  a03=(a03-a09);
+  a09=(a28*a01);
+  a03=(a03-a09);
+  a01=(a29*a01);
+  a21=(a21-a01);
+  a03=(a03-a21);
+  if (res[0]!=0) res[0][15]=a03;
+  a03=1.;
+  if (res[0]!=0) res[0][16]=a03;
+  a06=(-a06);
+  if (res[0]!=0) res[0][17]=a06;
+  a02=(-a02);
+  if (res[0]!=0) res[0][18]=a02;
+  a05=(a05+a05);
+  a05=(a05+a14);
+  a19=(a05/a19);
+  a22=(a22*a19);
+  a17=(a17*a19);
+  a22=(a22-a17);
+  a24=(a24*a19);
+  a22=(a22-a24);
+  a25=(a25*a19);
+  a23=(a23-a25);
+  a22=(a22-a23);
+  if (res[0]!=0) res[0][19]=a22;
+  a27=(a27*a05);
+  a20=(a20*a05);
+  a27=(a27-a20);
+  a28=(a28*a05);
+  a10=(a10-a28);
+  a27=(a27+a10);
+  a29=(a29*a05);
+  a27=(a27+a29);
+  if (res[0]!=0) res[0][20]=a27;
+  if (res[0]!=0) res[0][21]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f101(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_neg_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_neg_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_neg_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_stance_slip_neg_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_neg_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_neg_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_neg_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s20;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_neg_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_stance_slip_pos_begins:(x[6],p[13])->(x_plus[6]) */
+static int casadi_f102(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=arg[0]? arg[0][4] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=arg[0]? arg[0][1] : 0;
+  a3=cos(a2);
+  a4=(a1*a3);
+  a4=(a0+a4);
+  if (res[0]!=0) res[0][0]=a4;
+  a4=arg[0]? arg[0][5] : 0;
+  a2=sin(a2);
+  a5=(a1*a2);
+  a5=(a4+a5);
+  if (res[0]!=0) res[0][1]=a5;
+  a5=arg[0]? arg[0][2] : 0;
+  a6=(a5*a3);
+  a7=arg[0]? arg[0][3] : 0;
+  a7=(a7*a1);
+  a1=(a7*a2);
+  a6=(a6-a1);
+  if (res[0]!=0) res[0][2]=a6;
+  a5=(a5*a2);
+  a7=(a7*a3);
+  a5=(a5+a7);
+  if (res[0]!=0) res[0][3]=a5;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f102(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_begins_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_begins_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_begins_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_begins_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_begins_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_begins_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_begins_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_pos_begins_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_pos_begins_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_stance_slip_pos_begins_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_pos_begins_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_pos_begins_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_pos_begins_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_pos_begins_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_stance_slip_pos_begins_jac:(x[6],p[13])->(dxplus_dx[6x6,16nz]) */
+static int casadi_f103(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[0]? arg[0][1] : 0;
+  a1=cos(a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a0=sin(a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a2=arg[0]? arg[0][3] : 0;
+  a3=(a0*a2);
+  a3=(-a3);
+  if (res[0]!=0) res[0][2]=a3;
+  a3=(a1*a2);
+  if (res[0]!=0) res[0][3]=a3;
+  a3=arg[0]? arg[0][0] : 0;
+  a4=(a3*a0);
+  a4=(-a4);
+  if (res[0]!=0) res[0][4]=a4;
+  a4=(a3*a1);
+  if (res[0]!=0) res[0][5]=a4;
+  a4=arg[0]? arg[0][2] : 0;
+  a5=(a4*a0);
+  a2=(a2*a3);
+  a6=(a2*a1);
+  a5=(a5+a6);
+  a5=(-a5);
+  if (res[0]!=0) res[0][6]=a5;
+  a4=(a4*a1);
+  a2=(a2*a0);
+  a4=(a4-a2);
+  if (res[0]!=0) res[0][7]=a4;
+  if (res[0]!=0) res[0][8]=a1;
+  if (res[0]!=0) res[0][9]=a0;
+  a0=(a0*a3);
+  a0=(-a0);
+  if (res[0]!=0) res[0][10]=a0;
+  a1=(a1*a3);
+  if (res[0]!=0) res[0][11]=a1;
+  a1=1.;
+  if (res[0]!=0) res[0][12]=a1;
+  if (res[0]!=0) res[0][13]=a1;
+  if (res[0]!=0) res[0][14]=a1;
+  if (res[0]!=0) res[0][15]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f103(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_begins_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_begins_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_begins_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_begins_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_begins_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_begins_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_begins_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_pos_begins_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_pos_begins_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_stance_slip_pos_begins_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_pos_begins_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_pos_begins_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_pos_begins_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_pos_begins_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s18;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_stance_slip_pos_reverses:(x[6],p[13])->(x_plus[6]) */
+static int casadi_f104(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][4]=a0;
+  a0=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f104(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_reverses_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_reverses_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_reverses_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_reverses_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_reverses_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_reverses_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_reverses_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_pos_reverses_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_pos_reverses_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_stance_slip_pos_reverses_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_pos_reverses_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_pos_reverses_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_pos_reverses_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_pos_reverses_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_stance_slip_pos_reverses_jac:(x[6],p[13])->(dxplus_dx[6x6,6nz]) */
+static int casadi_f105(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=1.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f105(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_reverses_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_reverses_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_reverses_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_reverses_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_reverses_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_reverses_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_reverses_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_pos_reverses_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_pos_reverses_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_stance_slip_pos_reverses_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_pos_reverses_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_pos_reverses_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_pos_reverses_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s19;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_stance_slip_pos_sticks:(x[6],p[13])->(x_plus[6]) */
+static int casadi_f106(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[0]? arg[0][4] : 0;
+  a2=(a0-a1);
+  a3=casadi_sq(a2);
+  a4=arg[0]? arg[0][1] : 0;
+  a5=arg[0]? arg[0][5] : 0;
+  a6=(a4-a5);
+  a7=casadi_sq(a6);
+  a3=(a3+a7);
+  a3=sqrt(a3);
+  if (res[0]!=0) res[0][0]=a3;
+  a6=atan2(a6,a2);
+  if (res[0]!=0) res[0][1]=a6;
+  a6=arg[0]? arg[0][2] : 0;
+  a2=(a0*a6);
+  a3=casadi_sq(a0);
+  a7=casadi_sq(a1);
+  a3=(a3+a7);
+  a7=casadi_sq(a4);
+  a3=(a3+a7);
+  a7=casadi_sq(a5);
+  a3=(a3+a7);
+  a7=-2.;
+  a8=(a7*a0);
+  a8=(a8*a1);
+  a3=(a3+a8);
+  a7=(a7*a4);
+  a7=(a7*a5);
+  a3=(a3+a7);
+  a7=sqrt(a3);
+  a2=(a2/a7);
+  a8=(a6*a1);
+  a8=(a8/a7);
+  a2=(a2-a8);
+  a8=arg[0]? arg[0][3] : 0;
+  a9=(a4*a8);
+  a9=(a9/a7);
+  a2=(a2+a9);
+  a9=(a8*a5);
+  a9=(a9/a7);
+  a2=(a2-a9);
+  if (res[0]!=0) res[0][2]=a2;
+  a0=(a0*a8);
+  a0=(a0/a3);
+  a4=(a6*a4);
+  a4=(a4/a3);
+  a0=(a0-a4);
+  a6=(a6*a5);
+  a6=(a6/a3);
+  a0=(a0+a6);
+  a8=(a1*a8);
+  a8=(a8/a3);
+  a0=(a0-a8);
+  if (res[0]!=0) res[0][3]=a0;
+  if (res[0]!=0) res[0][4]=a1;
+  if (res[0]!=0) res[0][5]=a5;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f106(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_sticks_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_sticks_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_sticks_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_sticks_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_sticks_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_sticks_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_sticks_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_pos_sticks_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_pos_sticks_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_stance_slip_pos_sticks_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_pos_sticks_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_pos_sticks_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_plus";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_pos_sticks_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_pos_sticks_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_stance_slip_pos_sticks_jac:(x[6],p[13])->(dxplus_dx[6x6,22nz]) */
+static int casadi_f107(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[0]? arg[0][4] : 0;
+  a02=(a00-a01);
+  a03=casadi_sq(a02);
+  a04=arg[0]? arg[0][1] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a06=(a04-a05);
+  a07=casadi_sq(a06);
+  a08=(a03+a07);
+  a08=sqrt(a08);
+  a09=(a02/a08);
+  if (res[0]!=0) res[0][0]=a09;
+  a07=(a07+a03);
+  a03=(a06/a07);
+  a10=(-a03);
+  if (res[0]!=0) res[0][1]=a10;
+  a10=arg[0]? arg[0][2] : 0;
+  a11=casadi_sq(a00);
+  a12=casadi_sq(a01);
+  a11=(a11+a12);
+  a12=casadi_sq(a04);
+  a11=(a11+a12);
+  a12=casadi_sq(a05);
+  a11=(a11+a12);
+  a12=-2.;
+  a13=(a12*a00);
+  a14=(a13*a01);
+  a11=(a11+a14);
+  a14=(a12*a04);
+  a15=(a14*a05);
+  a11=(a11+a15);
+  a15=sqrt(a11);
+  a16=(a10/a15);
+  a17=(a00*a10);
+  a17=(a17/a15);
+  a17=(a17/a15);
+  a18=(a00+a00);
+  a19=(a12*a01);
+  a18=(a18+a19);
+  a19=(a15+a15);
+  a20=(a18/a19);
+  a21=(a17*a20);
+  a21=(a16-a21);
+  a22=(a10*a01);
+  a22=(a22/a15);
+  a22=(a22/a15);
+  a23=(a22*a20);
+  a21=(a21+a23);
+  a23=arg[0]? arg[0][3] : 0;
+  a24=(a04*a23);
+  a24=(a24/a15);
+  a24=(a24/a15);
+  a25=(a24*a20);
+  a21=(a21-a25);
+  a25=(a23*a05);
+  a25=(a25/a15);
+  a25=(a25/a15);
+  a20=(a25*a20);
+  a21=(a21+a20);
+  if (res[0]!=0) res[0][2]=a21;
+  a21=(a23/a11);
+  a20=(a00*a23);
+  a20=(a20/a11);
+  a20=(a20/a11);
+  a26=(a20*a18);
+  a26=(a21-a26);
+  a27=(a10*a04);
+  a27=(a27/a11);
+  a27=(a27/a11);
+  a28=(a27*a18);
+  a26=(a26+a28);
+  a28=(a10*a05);
+  a28=(a28/a11);
+  a28=(a28/a11);
+  a29=(a28*a18);
+  a26=(a26-a29);
+  a29=(a01*a23);
+  a29=(a29/a11);
+  a29=(a29/a11);
+  a18=(a29*a18);
+  a26=(a26+a18);
+  if (res[0]!=0) res[0][3]=a26;
+  a06=(a06/a08);
+  if (res[0]!=0) res[0][4]=a06;
+  a02=(a02/a07);
+  if (res[0]!=0) res[0][5]=a02;
+  a07=(a04+a04);
+  a12=(a12*a05);
+  a07=(a07+a12);
+  a12=(a07/a19);
+  a08=(a22*a12);
+  a26=(a17*a12);
+  a08=(a08-a26);
+  a23=(a23/a15);
+  a26=(a24*a12);
+  a26=(a23-a26);
+  a08=(a08+a26);
+  a12=(a25*a12);
+  a08=(a08+a12);
+  if (res[0]!=0) res[0][6]=a08;
+  a08=(a29*a07);
+  a12=(a20*a07);
+  a10=(a10/a11);
+  a26=(a27*a07);
+  a26=(a10-a26);
+  a12=(a12+a26);
+  a07=(a28*a07);
+  a12=(a12+a07);
+  a08=(a08-a12);
+  if (res[0]!=0) res[0][7]=a08;
+  a08=(a00/a15);
+  a12=(a01/a15);
+  a08=(a08-a12);
+  if (res[0]!=0) res[0][8]=a08;
+  a08=(a05/a11);
+  a12=(a04/a11);
+  a08=(a08-a12);
+  if (res[0]!=0) res[0][9]=a08;
+  a04=(a04/a15);
+  a15=(a05/a15);
+  a04=(a04-a15);
+  if (res[0]!=0) res[0][10]=a04;
+  a00=(a00/a11);
+  a11=(a01/a11);
+  a00=(a00-a11);
+  if (res[0]!=0) res[0][11]=a00;
+  a09=(-a09);
+  if (res[0]!=0) res[0][12]=a09;
+  if (res[0]!=0) res[0][13]=a03;
+  a01=(a01+a01);
+  a01=(a01+a13);
+  a13=(a01/a19);
+  a03=(a25*a13);
+  a09=(a17*a13);
+  a00=(a22*a13);
+  a16=(a16-a00);
+  a09=(a09+a16);
+  a13=(a24*a13);
+  a09=(a09+a13);
+  a03=(a03-a09);
+  if (res[0]!=0) res[0][14]=a03;
+  a03=(a27*a01);
+  a09=(a20*a01);
+  a03=(a03-a09);
+  a09=(a28*a01);
+  a03=(a03-a09);
+  a01=(a29*a01);
+  a21=(a21-a01);
+  a03=(a03-a21);
+  if (res[0]!=0) res[0][15]=a03;
+  a03=1.;
+  if (res[0]!=0) res[0][16]=a03;
+  a06=(-a06);
+  if (res[0]!=0) res[0][17]=a06;
+  a02=(-a02);
+  if (res[0]!=0) res[0][18]=a02;
+  a05=(a05+a05);
+  a05=(a05+a14);
+  a19=(a05/a19);
+  a22=(a22*a19);
+  a17=(a17*a19);
+  a22=(a22-a17);
+  a24=(a24*a19);
+  a22=(a22-a24);
+  a25=(a25*a19);
+  a23=(a23-a25);
+  a22=(a22-a23);
+  if (res[0]!=0) res[0][19]=a22;
+  a27=(a27*a05);
+  a20=(a20*a05);
+  a27=(a27-a20);
+  a28=(a28*a05);
+  a10=(a10-a28);
+  a27=(a27+a10);
+  a29=(a29*a05);
+  a27=(a27+a29);
+  if (res[0]!=0) res[0][20]=a27;
+  if (res[0]!=0) res[0][21]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f107(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_sticks_jac_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_sticks_jac_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_sticks_jac_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_sticks_jac_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_sticks_jac_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_sticks_jac_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_reset_stance_slip_pos_sticks_jac_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_pos_sticks_jac_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_reset_stance_slip_pos_sticks_jac_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_reset_stance_slip_pos_sticks_jac_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_pos_sticks_jac_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_reset_stance_slip_pos_sticks_jac_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "dxplus_dx";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_pos_sticks_jac_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s20;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_reset_stance_slip_pos_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_reset_touchdown:(x[4],p[13])->(x_plus[6]) */
+static int casadi_f108(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -3955,7 +17155,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a2=(a0*a1);
   if (res[0]!=0) res[0][0]=a2;
   a3=arg[1]? arg[1][7] : 0;
-  a4=arg[1]? arg[1][11] : 0;
+  a4=arg[1]? arg[1][12] : 0;
   a5=arg[0]? arg[0][3] : 0;
   a4=(a4*a5);
   a3=(a3-a4);
@@ -3987,7 +17187,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f34(arg, res, iw, w, mem);
+  return casadi_f108(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_alloc_mem(void) {
@@ -4073,8 +17273,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* parkourbot_reset_touchdown_jac:(x[4],p[12])->(dxplus_dx[6x4,7nz]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_reset_touchdown_jac:(x[4],p[13])->(dxplus_dx[6x4,7nz]) */
+static int casadi_f109(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4082,7 +17282,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=1.;
   if (res[0]!=0) res[0][0]=a0;
   a0=arg[1]? arg[1][7] : 0;
-  a1=arg[1]? arg[1][11] : 0;
+  a1=arg[1]? arg[1][12] : 0;
   a2=arg[0]? arg[0][3] : 0;
   a3=(a1*a2);
   a0=(a0-a3);
@@ -4123,7 +17323,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f35(arg, res, iw, w, mem);
+  return casadi_f109(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac_alloc_mem(void) {
@@ -4188,7 +17388,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_jac_sparsity_i
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_reset_touchdown_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s14;
+    case 0: return casadi_s21;
     default: return 0;
   }
 }
@@ -4209,8 +17409,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_reset_touchdown_jac_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_scales:(p[12])->(length_time_mass[3]) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_scales:(p[13])->(length_time_mass[3]) */
+static int casadi_f110(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4227,7 +17427,7 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_scales(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f36(arg, res, iw, w, mem);
+  return casadi_f110(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_scales_alloc_mem(void) {
@@ -4290,7 +17490,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_scales_sparsity_in(casadi_int 
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_scales_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
+    case 0: return casadi_s14;
     default: return 0;
   }
 }
@@ -4311,8 +17511,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_scales_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* parkourbot_section_touchdown_from_state:(x[6],p[12])->(s[2]) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_section_touchdown_from_state:(x[6],p[13])->(s[2]) */
+static int casadi_f111(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4336,7 +17536,7 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f111(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state_alloc_mem(void) {
@@ -4422,8 +17622,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_from_state_work_bytes(casa
   return 0;
 }
 
-/* parkourbot_section_touchdown_search_box:(p[12])->(low[2],high[2]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_section_touchdown_search_box:(p[13])->(low[2],high[2]) */
+static int casadi_f112(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4448,7 +17648,7 @@ static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f112(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box_alloc_mem(void) {
@@ -4534,8 +17734,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_search_box_work_bytes(casa
   return 0;
 }
 
-/* parkourbot_section_touchdown_to_state:(s[2],p[12])->(x[6]) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_section_touchdown_to_state:(s[2],p[13])->(x[6]) */
+static int casadi_f113(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4545,7 +17745,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=(a0*a1);
   if (res[0]!=0) res[0][0]=a0;
   a1=arg[1]? arg[1][7] : 0;
-  a2=arg[1]? arg[1][11] : 0;
+  a2=arg[1]? arg[1][12] : 0;
   a3=arg[0]? arg[0][1] : 0;
   a2=(a2*a3);
   a1=(a1-a2);
@@ -4580,7 +17780,7 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f113(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state_alloc_mem(void) {
@@ -4666,8 +17866,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_section_touchdown_to_state_work_bytes(casadi
   return 0;
 }
 
-/* parkourbot_stance_base:(x[6],p[12])->(base[4]) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_base:(x[6],p[13])->(base[4]) */
+static int casadi_f114(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4699,7 +17899,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f114(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_base_alloc_mem(void) {
@@ -4785,8 +17985,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_base_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_stance_bias:(x[6],p[12])->(h[2]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_bias:(x[6],p[13])->(h[2]) */
+static int casadi_f115(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4836,7 +18036,7 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f115(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_bias_alloc_mem(void) {
@@ -4922,8 +18122,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_bias_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* parkourbot_stance_contact_force:(x[6],p[12])->(lambda[2],lambda_nt[2]) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_contact_force:(x[6],p[13])->(lambda[2],lambda_nt[2]) */
+static int casadi_f116(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -4972,7 +18172,7 @@ static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f42(arg, res, iw, w, mem);
+  return casadi_f116(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force_alloc_mem(void) {
@@ -5060,8 +18260,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_contact_force_work_bytes(casadi_int *
   return 0;
 }
 
-/* parkourbot_stance_drawing:(x[6],p[12])->(points[8]) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_drawing:(x[6],p[13])->(points[8]) */
+static int casadi_f117(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5098,7 +18298,7 @@ static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f43(arg, res, iw, w, mem);
+  return casadi_f117(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing_alloc_mem(void) {
@@ -5163,7 +18363,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_drawing_sparsity_in(cas
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_drawing_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s22;
     default: return 0;
   }
 }
@@ -5184,8 +18384,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_drawing_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* parkourbot_stance_energy:(x[6],p[12])->(E) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_energy:(x[6],p[13])->(E) */
+static int casadi_f118(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5229,7 +18429,7 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f118(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_energy_alloc_mem(void) {
@@ -5315,8 +18515,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_energy_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_stance_kinematics:(x[6],p[12])->(bodies[6]) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_kinematics:(x[6],p[13])->(bodies[6]) */
+static int casadi_f119(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5351,7 +18551,7 @@ static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f119(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics_alloc_mem(void) {
@@ -5437,8 +18637,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_kinematics_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* parkourbot_stance_mass_matrix:(x[6],p[12])->(M[2x2]) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_mass_matrix:(x[6],p[13])->(M[2x2]) */
+static int casadi_f120(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5456,7 +18656,7 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f46(arg, res, iw, w, mem);
+  return casadi_f120(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix_alloc_mem(void) {
@@ -5542,8 +18742,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_mass_matrix_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_stance_max_duration:(p[12])->(T_max) */
-static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_max_duration:(p[13])->(T_max) */
+static int casadi_f121(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5559,7 +18759,7 @@ static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f47(arg, res, iw, w, mem);
+  return casadi_f121(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration_alloc_mem(void) {
@@ -5643,8 +18843,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_max_duration_work_bytes(casadi_int *s
   return 0;
 }
 
-/* parkourbot_stance_rhs:(x[6],p[12])->(xdot[6x1,4nz]) */
-static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_rhs:(x[6],p[13])->(xdot[6x1,4nz]) */
+static int casadi_f122(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5701,7 +18901,7 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f48(arg, res, iw, w, mem);
+  return casadi_f122(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_alloc_mem(void) {
@@ -5766,7 +18966,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s23;
     default: return 0;
   }
 }
@@ -5787,8 +18987,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* parkourbot_stance_rhs_nd:(xhat[6],groups[9])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
-static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_rhs_nd:(xhat[6],groups[10])->(xhat_dot[6x1,4nz],lambda_hat[2]) */
+static int casadi_f123(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5857,7 +19057,7 @@ static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f49(arg, res, iw, w, mem);
+  return casadi_f123(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd_alloc_mem(void) {
@@ -5923,7 +19123,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_nd_sparsity_in(casa
 
 CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_rhs_nd_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s17;
+    case 0: return casadi_s23;
     case 1: return casadi_s3;
     default: return 0;
   }
@@ -5945,8 +19145,3462 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_rhs_nd_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* parkourbot_stance_state_scale:(p[12])->(scale[6]) */
-static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_slip_neg_base:(x[6],p[13])->(base[4]) */
+static int casadi_f124(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f124(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_base_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_base_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_base_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_base_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_base_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_base_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_base_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_base_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_base_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_neg_base_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_base_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_base_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "base";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_base_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_base_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_base_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_base_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_neg_bias:(x[6],p[13])->(h[2]) */
+static int casadi_f125(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][9] : 0;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][3] : 0;
+  a07=(a00*a04);
+  a08=(a03*a01);
+  a09=(a06*a01);
+  a10=casadi_sq(a01);
+  a11=casadi_sq(a04);
+  a12=(a10+a11);
+  a09=(a09/a12);
+  a13=arg[0]? arg[0][2] : 0;
+  a14=(a13*a04);
+  a14=(a14/a12);
+  a09=(a09-a14);
+  a15=(a08*a09);
+  a15=(a07+a15);
+  a16=arg[1]? arg[1][6] : 0;
+  a17=(a16*a01);
+  a18=(a17*a09);
+  a18=(a18/a12);
+  a15=(a15+a18);
+  a18=arg[1]? arg[1][5] : 0;
+  a19=(a18*a04);
+  a13=(a13*a01);
+  a20=sqrt(a12);
+  a13=(a13/a20);
+  a21=(a06*a04);
+  a21=(a21/a20);
+  a21=(a13+a21);
+  a22=(a19*a21);
+  a22=(a22/a20);
+  a15=(a15+a22);
+  a22=arg[1]? arg[1][1] : 0;
+  a00=(a00*a22);
+  a22=(a00*a04);
+  a22=(a22/a20);
+  a15=(a15-a22);
+  a23=arg[1]? arg[1][11] : 0;
+  a15=(a15/a23);
+  a15=(a02-a15);
+  a24=(a05*a09);
+  a15=(a15-a24);
+  a24=(a16*a04);
+  a09=(a24*a09);
+  a09=(a09/a12);
+  a15=(a15-a09);
+  a09=(a18*a01);
+  a21=(a09*a21);
+  a21=(a21/a20);
+  a15=(a15+a21);
+  a00=(a00*a01);
+  a00=(a00/a20);
+  a15=(a15-a00);
+  a21=(a09*a04);
+  a21=(a21/a12);
+  a16=(a16*a10);
+  a25=casadi_sq(a12);
+  a16=(a16/a25);
+  a03=(a03*a10);
+  a03=(a03/a12);
+  a16=(a16+a03);
+  a18=(a18*a11);
+  a18=(a18/a12);
+  a16=(a16+a18);
+  a16=(a16/a23);
+  a23=(a17*a04);
+  a23=(a23/a25);
+  a16=(a16+a23);
+  a23=(a08*a04);
+  a23=(a23/a12);
+  a16=(a16+a23);
+  a21=(a21-a16);
+  a15=(a15/a21);
+  a06=(a06-a15);
+  a01=(a01*a06);
+  a01=(a01/a12);
+  a01=(a01-a14);
+  a05=(a05*a01);
+  a02=(a02-a05);
+  a24=(a24*a01);
+  a24=(a24/a12);
+  a02=(a02-a24);
+  a04=(a04*a06);
+  a04=(a04/a20);
+  a13=(a13+a04);
+  a09=(a09*a13);
+  a09=(a09/a20);
+  a02=(a02+a09);
+  a02=(a02-a00);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[1]? arg[1][4] : 0;
+  a00=arg[1]? arg[1][0] : 0;
+  a02=(a02*a00);
+  a02=(a02+a07);
+  a08=(a08*a01);
+  a02=(a02+a08);
+  a17=(a17*a01);
+  a17=(a17/a12);
+  a02=(a02+a17);
+  a19=(a19*a13);
+  a19=(a19/a20);
+  a02=(a02+a19);
+  a02=(a02-a22);
+  if (res[0]!=0) res[0][1]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f125(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_bias_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_bias_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_bias_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_bias_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_bias_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_bias_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_bias_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_bias_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_bias_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_neg_bias_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_bias_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_bias_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_bias_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_bias_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_neg_contact_force:(x[6],p[13])->(lambda[2],lambda_nt[2]) */
+static int casadi_f126(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][9] : 0;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][3] : 0;
+  a07=(a00*a04);
+  a08=(a03*a01);
+  a09=(a06*a01);
+  a10=casadi_sq(a01);
+  a11=casadi_sq(a04);
+  a12=(a10+a11);
+  a09=(a09/a12);
+  a13=arg[0]? arg[0][2] : 0;
+  a14=(a13*a04);
+  a14=(a14/a12);
+  a09=(a09-a14);
+  a15=(a08*a09);
+  a15=(a07+a15);
+  a16=arg[1]? arg[1][6] : 0;
+  a17=(a16*a01);
+  a18=(a17*a09);
+  a18=(a18/a12);
+  a15=(a15+a18);
+  a18=arg[1]? arg[1][5] : 0;
+  a19=(a18*a04);
+  a13=(a13*a01);
+  a20=sqrt(a12);
+  a13=(a13/a20);
+  a21=(a06*a04);
+  a21=(a21/a20);
+  a21=(a13+a21);
+  a22=(a19*a21);
+  a22=(a22/a20);
+  a15=(a15+a22);
+  a22=arg[1]? arg[1][1] : 0;
+  a00=(a00*a22);
+  a22=(a00*a04);
+  a22=(a22/a20);
+  a15=(a15-a22);
+  a23=arg[1]? arg[1][11] : 0;
+  a15=(a15/a23);
+  a15=(a02-a15);
+  a24=(a05*a09);
+  a15=(a15-a24);
+  a24=(a16*a04);
+  a09=(a24*a09);
+  a09=(a09/a12);
+  a15=(a15-a09);
+  a09=(a18*a01);
+  a21=(a09*a21);
+  a21=(a21/a20);
+  a15=(a15+a21);
+  a00=(a00*a01);
+  a00=(a00/a20);
+  a15=(a15-a00);
+  a21=(a09*a04);
+  a21=(a21/a12);
+  a16=(a16*a10);
+  a25=casadi_sq(a12);
+  a16=(a16/a25);
+  a03=(a03*a10);
+  a03=(a03/a12);
+  a16=(a16+a03);
+  a18=(a18*a11);
+  a18=(a18/a12);
+  a16=(a16+a18);
+  a16=(a16/a23);
+  a23=(a17*a04);
+  a23=(a23/a25);
+  a16=(a16+a23);
+  a23=(a08*a04);
+  a23=(a23/a12);
+  a16=(a16+a23);
+  a21=(a21-a16);
+  a15=(a15/a21);
+  a06=(a06-a15);
+  a01=(a01*a06);
+  a01=(a01/a12);
+  a01=(a01-a14);
+  a05=(a05*a01);
+  a02=(a02-a05);
+  a24=(a24*a01);
+  a24=(a24/a12);
+  a02=(a02-a24);
+  a04=(a04*a06);
+  a04=(a04/a20);
+  a13=(a13+a04);
+  a09=(a09*a13);
+  a09=(a09/a20);
+  a02=(a02+a09);
+  a02=(a02-a00);
+  if (res[0]!=0) res[0][0]=a02;
+  a08=(a08*a01);
+  a07=(a07+a08);
+  a17=(a17*a01);
+  a17=(a17/a12);
+  a07=(a07+a17);
+  a19=(a19*a13);
+  a19=(a19/a20);
+  a07=(a07+a19);
+  a07=(a07-a22);
+  if (res[0]!=0) res[0][1]=a07;
+  if (res[1]!=0) res[1][0]=a02;
+  if (res[1]!=0) res[1][1]=a07;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f126(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_contact_force_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_contact_force_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_contact_force_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_contact_force_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_contact_force_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_contact_force_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_contact_force_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_contact_force_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_contact_force_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_neg_contact_force_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_contact_force_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_contact_force_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "lambda";
+    case 1: return "lambda_nt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_contact_force_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_contact_force_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_contact_force_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_contact_force_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_neg_drawing:(x[6],p[13])->(points[8]) */
+static int casadi_f127(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a1;
+  a2=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][2]=a2;
+  a3=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][3]=a3;
+  a4=arg[1]? arg[1][1] : 0;
+  a5=arg[1]? arg[1][8] : 0;
+  a4=(a4*a5);
+  a5=arg[1]? arg[1][7] : 0;
+  a6=cos(a5);
+  a6=(a4*a6);
+  a0=(a0+a6);
+  if (res[0]!=0) res[0][4]=a0;
+  a5=sin(a5);
+  a4=(a4*a5);
+  a1=(a1-a4);
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a2;
+  if (res[0]!=0) res[0][7]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f127(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_drawing_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_drawing_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_drawing_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_drawing_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_neg_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "points";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s22;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_neg_energy:(x[6],p[13])->(E) */
+static int casadi_f128(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  a0=5.0000000000000000e-01;
+  a1=arg[1]? arg[1][3] : 0;
+  a2=(a0*a1);
+  a3=arg[1]? arg[1][1] : 0;
+  a4=casadi_sq(a3);
+  a4=(a2*a4);
+  a5=arg[0]? arg[0][0] : 0;
+  a6=arg[0]? arg[0][4] : 0;
+  a5=(a5-a6);
+  a5=casadi_sq(a5);
+  a6=arg[0]? arg[0][1] : 0;
+  a7=arg[0]? arg[0][5] : 0;
+  a6=(a6-a7);
+  a8=casadi_sq(a6);
+  a5=(a5+a8);
+  a2=(a2*a5);
+  a4=(a4+a2);
+  a2=arg[1]? arg[1][0] : 0;
+  a0=(a0*a2);
+  a8=arg[0]? arg[0][2] : 0;
+  a8=casadi_sq(a8);
+  a8=(a0*a8);
+  a4=(a4+a8);
+  a8=arg[0]? arg[0][3] : 0;
+  a8=casadi_sq(a8);
+  a0=(a0*a8);
+  a4=(a4+a0);
+  a0=arg[1]? arg[1][4] : 0;
+  a0=(a0*a2);
+  a7=(a0*a7);
+  a4=(a4+a7);
+  a0=(a0*a6);
+  a4=(a4+a0);
+  a1=(a1*a3);
+  a5=sqrt(a5);
+  a1=(a1*a5);
+  a4=(a4-a1);
+  if (res[0]!=0) res[0][0]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f128(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_energy_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_energy_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_energy_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_energy_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_energy_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_energy_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_energy_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_energy_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_energy_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_neg_energy_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_energy_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_energy_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "E";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_energy_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_energy_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_neg_kinematics:(x[6],p[13])->(bodies[6]) */
+static int casadi_f129(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=0.;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f129(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_kinematics_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_kinematics_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_kinematics_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_kinematics_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_kinematics_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_kinematics_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_kinematics_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_kinematics_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_kinematics_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_neg_kinematics_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_kinematics_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_kinematics_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "bodies";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_kinematics_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_kinematics_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_neg_mass_matrix:(x[6],p[13])->(M[2x2]) */
+static int casadi_f130(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=0.;
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f130(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_mass_matrix_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_mass_matrix_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_mass_matrix_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_mass_matrix_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_mass_matrix_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_mass_matrix_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_mass_matrix_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_mass_matrix_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_mass_matrix_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_neg_mass_matrix_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_mass_matrix_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_mass_matrix_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_mass_matrix_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_mass_matrix_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_neg_max_duration:(p[13])->(T_max) */
+static int casadi_f131(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=40.;
+  a1=arg[0]? arg[0][1] : 0;
+  a2=arg[0]? arg[0][4] : 0;
+  a1=(a1/a2);
+  a1=sqrt(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f131(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_max_duration_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_max_duration_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_max_duration_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_max_duration_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_max_duration_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_max_duration_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_max_duration_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_max_duration_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_max_duration_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_neg_max_duration_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_max_duration_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_max_duration_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "T_max";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_max_duration_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_max_duration_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_neg_rhs:(x[6],p[13])->(xdot[6]) */
+static int casadi_f132(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[1]? arg[1][3] : 0;
+  a03=arg[0]? arg[0][0] : 0;
+  a04=arg[0]? arg[0][4] : 0;
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=arg[1]? arg[1][9] : 0;
+  a06=arg[0]? arg[0][1] : 0;
+  a07=arg[0]? arg[0][5] : 0;
+  a06=(a06-a07);
+  a07=(a05*a06);
+  a08=(a02*a06);
+  a09=(a05*a03);
+  a10=(a01*a03);
+  a11=casadi_sq(a03);
+  a12=casadi_sq(a06);
+  a13=(a11+a12);
+  a10=(a10/a13);
+  a14=(a00*a06);
+  a14=(a14/a13);
+  a10=(a10-a14);
+  a15=(a09*a10);
+  a15=(a08+a15);
+  a16=arg[1]? arg[1][6] : 0;
+  a17=(a16*a03);
+  a18=(a17*a10);
+  a18=(a18/a13);
+  a15=(a15+a18);
+  a18=arg[1]? arg[1][5] : 0;
+  a19=(a18*a06);
+  a00=(a00*a03);
+  a20=sqrt(a13);
+  a00=(a00/a20);
+  a21=(a01*a06);
+  a21=(a21/a20);
+  a21=(a00+a21);
+  a22=(a19*a21);
+  a22=(a22/a20);
+  a15=(a15+a22);
+  a22=arg[1]? arg[1][1] : 0;
+  a02=(a02*a22);
+  a22=(a02*a06);
+  a22=(a22/a20);
+  a15=(a15-a22);
+  a23=arg[1]? arg[1][11] : 0;
+  a15=(a15/a23);
+  a15=(a04-a15);
+  a24=(a07*a10);
+  a15=(a15-a24);
+  a24=(a16*a06);
+  a10=(a24*a10);
+  a10=(a10/a13);
+  a15=(a15-a10);
+  a10=(a18*a03);
+  a21=(a10*a21);
+  a21=(a21/a20);
+  a15=(a15+a21);
+  a02=(a02*a03);
+  a02=(a02/a20);
+  a15=(a15-a02);
+  a21=(a10*a06);
+  a21=(a21/a13);
+  a16=(a16*a11);
+  a25=casadi_sq(a13);
+  a16=(a16/a25);
+  a05=(a05*a11);
+  a05=(a05/a13);
+  a16=(a16+a05);
+  a18=(a18*a12);
+  a18=(a18/a13);
+  a16=(a16+a18);
+  a16=(a16/a23);
+  a23=(a17*a06);
+  a23=(a23/a25);
+  a16=(a16+a23);
+  a23=(a09*a06);
+  a23=(a23/a13);
+  a16=(a16+a23);
+  a21=(a21-a16);
+  a15=(a15/a21);
+  a01=(a01-a15);
+  a03=(a03*a01);
+  a03=(a03/a13);
+  a03=(a03-a14);
+  a07=(a07*a03);
+  a04=(a04-a07);
+  a24=(a24*a03);
+  a24=(a24/a13);
+  a04=(a04-a24);
+  a06=(a06*a01);
+  a06=(a06/a20);
+  a00=(a00+a06);
+  a10=(a10*a00);
+  a10=(a10/a20);
+  a04=(a04+a10);
+  a04=(a04-a02);
+  a02=arg[1]? arg[1][0] : 0;
+  a04=(a04/a02);
+  a04=(-a04);
+  if (res[0]!=0) res[0][2]=a04;
+  a04=arg[1]? arg[1][4] : 0;
+  a04=(a04*a02);
+  a04=(a04+a08);
+  a09=(a09*a03);
+  a04=(a04+a09);
+  a17=(a17*a03);
+  a17=(a17/a13);
+  a04=(a04+a17);
+  a19=(a19*a00);
+  a19=(a19/a20);
+  a04=(a04+a19);
+  a04=(a04-a22);
+  a04=(a04/a02);
+  a04=(-a04);
+  if (res[0]!=0) res[0][3]=a04;
+  a04=0.;
+  if (res[0]!=0) res[0][4]=a04;
+  if (res[0]!=0) res[0][5]=a15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f132(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_rhs_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_rhs_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_rhs_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_rhs_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_rhs_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_rhs_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_rhs_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_rhs_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_rhs_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_neg_rhs_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_rhs_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_rhs_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_rhs_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_rhs_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_neg_rhs_nd:(xhat[6],groups[10])->(xhat_dot[6],lambda_hat[2]) */
+static int casadi_f133(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=arg[0]? arg[0][0] : 0;
+  a04=arg[0]? arg[0][4] : 0;
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=casadi_sq(a03);
+  a06=arg[0]? arg[0][1] : 0;
+  a07=arg[0]? arg[0][5] : 0;
+  a06=(a06-a07);
+  a07=casadi_sq(a06);
+  a08=(a05+a07);
+  a09=sqrt(a08);
+  a10=(a04/a09);
+  a11=(a04-a10);
+  a12=arg[1]? arg[1][4] : 0;
+  a13=(a12*a06);
+  a02=(a02*a06);
+  a14=(a02/a09);
+  a15=(a02-a14);
+  a16=(a12*a03);
+  a17=(a01*a03);
+  a17=(a17/a08);
+  a18=(a00*a06);
+  a18=(a18/a08);
+  a17=(a17-a18);
+  a19=(a16*a17);
+  a19=(a15+a19);
+  a20=arg[1]? arg[1][3] : 0;
+  a21=(a20*a03);
+  a22=(a21*a17);
+  a22=(a22/a08);
+  a19=(a19+a22);
+  a22=arg[1]? arg[1][2] : 0;
+  a23=(a22*a06);
+  a00=(a00*a03);
+  a00=(a00/a09);
+  a24=(a01*a06);
+  a24=(a24/a09);
+  a24=(a00+a24);
+  a25=(a23*a24);
+  a25=(a25/a09);
+  a19=(a19+a25);
+  a25=arg[1]? arg[1][8] : 0;
+  a19=(a19/a25);
+  a04=(a04-a19);
+  a04=(a04-a10);
+  a10=(a13*a17);
+  a04=(a04-a10);
+  a10=(a20*a06);
+  a17=(a10*a17);
+  a17=(a17/a08);
+  a04=(a04-a17);
+  a17=(a22*a03);
+  a24=(a17*a24);
+  a24=(a24/a09);
+  a04=(a04+a24);
+  a24=(a17*a06);
+  a24=(a24/a08);
+  a20=(a20*a05);
+  a19=casadi_sq(a08);
+  a20=(a20/a19);
+  a12=(a12*a05);
+  a12=(a12/a08);
+  a20=(a20+a12);
+  a22=(a22*a07);
+  a22=(a22/a08);
+  a20=(a20+a22);
+  a20=(a20/a25);
+  a25=(a21*a06);
+  a25=(a25/a19);
+  a20=(a20+a25);
+  a25=(a16*a06);
+  a25=(a25/a08);
+  a20=(a20+a25);
+  a24=(a24-a20);
+  a04=(a04/a24);
+  a01=(a01-a04);
+  a03=(a03*a01);
+  a03=(a03/a08);
+  a03=(a03-a18);
+  a13=(a13*a03);
+  a11=(a11-a13);
+  a10=(a10*a03);
+  a10=(a10/a08);
+  a11=(a11-a10);
+  a01=(a01*a06);
+  a01=(a01/a09);
+  a00=(a00+a01);
+  a17=(a17*a00);
+  a17=(a17/a09);
+  a11=(a11+a17);
+  a17=(-a11);
+  if (res[0]!=0) res[0][2]=a17;
+  a17=1.;
+  a17=(a17+a02);
+  a17=(a17-a14);
+  a16=(a16*a03);
+  a17=(a17+a16);
+  a21=(a21*a03);
+  a21=(a21/a08);
+  a17=(a17+a21);
+  a23=(a23*a00);
+  a23=(a23/a09);
+  a17=(a17+a23);
+  a17=(-a17);
+  if (res[0]!=0) res[0][3]=a17;
+  a17=0.;
+  if (res[0]!=0) res[0][4]=a17;
+  if (res[0]!=0) res[0][5]=a04;
+  if (res[1]!=0) res[1][0]=a11;
+  a15=(a15+a16);
+  a15=(a15+a21);
+  a15=(a15+a23);
+  if (res[1]!=0) res[1][1]=a15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f133(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_rhs_nd_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_rhs_nd_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_rhs_nd_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_rhs_nd_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_rhs_nd_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_rhs_nd_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_rhs_nd_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_rhs_nd_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_rhs_nd_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_neg_rhs_nd_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_rhs_nd_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "xhat";
+    case 1: return "groups";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_rhs_nd_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xhat_dot";
+    case 1: return "lambda_hat";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_rhs_nd_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_rhs_nd_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_rhs_nd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_rhs_nd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_neg_state_scale:(p[13])->(scale[6]) */
+static int casadi_f134(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0]? arg[0][4] : 0;
+  a1=(a0/a1);
+  a1=sqrt(a1);
+  a1=(a0/a1);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f134(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_state_scale_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_state_scale_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_state_scale_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_state_scale_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_state_scale_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_state_scale_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_state_scale_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_state_scale_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_state_scale_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_neg_state_scale_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_state_scale_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_state_scale_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "scale";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_state_scale_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_state_scale_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_state_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_state_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_neg_time_scale:(p[13])->(t_scale) */
+static int casadi_f135(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[0]? arg[0][3] : 0;
+  a0=(a0/a1);
+  a0=sqrt(a0);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_time_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f135(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_time_scale_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_time_scale_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_time_scale_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_time_scale_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_time_scale_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_time_scale_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_neg_time_scale_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_time_scale_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_neg_time_scale_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_neg_time_scale_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_time_scale_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_neg_time_scale_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "t_scale";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_time_scale_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_neg_time_scale_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_time_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_neg_time_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_pos_base:(x[6],p[13])->(base[4]) */
+static int casadi_f136(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f136(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_base_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_base_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_base_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_base_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_base_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_base_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_base_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_base_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_base_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_pos_base_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_base_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_base_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "base";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_base_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_base_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_base_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_base_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_pos_bias:(x[6],p[13])->(h[2]) */
+static int casadi_f137(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][9] : 0;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][3] : 0;
+  a07=(a06*a01);
+  a08=casadi_sq(a01);
+  a09=casadi_sq(a04);
+  a10=(a08+a09);
+  a07=(a07/a10);
+  a11=arg[0]? arg[0][2] : 0;
+  a12=(a11*a04);
+  a12=(a12/a10);
+  a07=(a07-a12);
+  a13=(a05*a07);
+  a14=(a00*a04);
+  a15=(a03*a01);
+  a16=(a15*a07);
+  a16=(a14+a16);
+  a17=arg[1]? arg[1][6] : 0;
+  a18=(a17*a01);
+  a19=(a18*a07);
+  a19=(a19/a10);
+  a16=(a16+a19);
+  a19=arg[1]? arg[1][5] : 0;
+  a20=(a19*a04);
+  a11=(a11*a01);
+  a21=sqrt(a10);
+  a11=(a11/a21);
+  a22=(a06*a04);
+  a22=(a22/a21);
+  a22=(a11+a22);
+  a23=(a20*a22);
+  a23=(a23/a21);
+  a16=(a16+a23);
+  a23=arg[1]? arg[1][1] : 0;
+  a00=(a00*a23);
+  a23=(a00*a04);
+  a23=(a23/a21);
+  a16=(a16-a23);
+  a24=arg[1]? arg[1][11] : 0;
+  a16=(a16/a24);
+  a16=(a02+a16);
+  a13=(a13-a16);
+  a16=(a17*a04);
+  a07=(a16*a07);
+  a07=(a07/a10);
+  a13=(a13+a07);
+  a07=(a19*a01);
+  a22=(a07*a22);
+  a22=(a22/a21);
+  a13=(a13-a22);
+  a00=(a00*a01);
+  a00=(a00/a21);
+  a13=(a13+a00);
+  a22=(a18*a04);
+  a25=casadi_sq(a10);
+  a22=(a22/a25);
+  a17=(a17*a08);
+  a17=(a17/a25);
+  a03=(a03*a08);
+  a03=(a03/a10);
+  a17=(a17+a03);
+  a19=(a19*a09);
+  a19=(a19/a10);
+  a17=(a17+a19);
+  a17=(a17/a24);
+  a22=(a22-a17);
+  a17=(a15*a04);
+  a17=(a17/a10);
+  a22=(a22+a17);
+  a17=(a07*a04);
+  a17=(a17/a10);
+  a22=(a22-a17);
+  a13=(a13/a22);
+  a06=(a06-a13);
+  a01=(a01*a06);
+  a01=(a01/a10);
+  a01=(a01-a12);
+  a05=(a05*a01);
+  a02=(a02-a05);
+  a16=(a16*a01);
+  a16=(a16/a10);
+  a02=(a02-a16);
+  a04=(a04*a06);
+  a04=(a04/a21);
+  a11=(a11+a04);
+  a07=(a07*a11);
+  a07=(a07/a21);
+  a02=(a02+a07);
+  a02=(a02-a00);
+  if (res[0]!=0) res[0][0]=a02;
+  a02=arg[1]? arg[1][4] : 0;
+  a00=arg[1]? arg[1][0] : 0;
+  a02=(a02*a00);
+  a02=(a02+a14);
+  a15=(a15*a01);
+  a02=(a02+a15);
+  a18=(a18*a01);
+  a18=(a18/a10);
+  a02=(a02+a18);
+  a20=(a20*a11);
+  a20=(a20/a21);
+  a02=(a02+a20);
+  a02=(a02-a23);
+  if (res[0]!=0) res[0][1]=a02;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f137(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_bias_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_bias_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_bias_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_bias_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_bias_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_bias_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_bias_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_bias_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_bias_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_pos_bias_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_bias_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_bias_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "h";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_bias_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_bias_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_pos_contact_force:(x[6],p[13])->(lambda[2],lambda_nt[2]) */
+static int casadi_f138(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[1]? arg[1][3] : 0;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=arg[0]? arg[0][4] : 0;
+  a01=(a01-a02);
+  a02=(a00*a01);
+  a03=arg[1]? arg[1][9] : 0;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=arg[0]? arg[0][5] : 0;
+  a04=(a04-a05);
+  a05=(a03*a04);
+  a06=arg[0]? arg[0][3] : 0;
+  a07=(a06*a01);
+  a08=casadi_sq(a01);
+  a09=casadi_sq(a04);
+  a10=(a08+a09);
+  a07=(a07/a10);
+  a11=arg[0]? arg[0][2] : 0;
+  a12=(a11*a04);
+  a12=(a12/a10);
+  a07=(a07-a12);
+  a13=(a05*a07);
+  a14=(a00*a04);
+  a15=(a03*a01);
+  a16=(a15*a07);
+  a16=(a14+a16);
+  a17=arg[1]? arg[1][6] : 0;
+  a18=(a17*a01);
+  a19=(a18*a07);
+  a19=(a19/a10);
+  a16=(a16+a19);
+  a19=arg[1]? arg[1][5] : 0;
+  a20=(a19*a04);
+  a11=(a11*a01);
+  a21=sqrt(a10);
+  a11=(a11/a21);
+  a22=(a06*a04);
+  a22=(a22/a21);
+  a22=(a11+a22);
+  a23=(a20*a22);
+  a23=(a23/a21);
+  a16=(a16+a23);
+  a23=arg[1]? arg[1][1] : 0;
+  a00=(a00*a23);
+  a23=(a00*a04);
+  a23=(a23/a21);
+  a16=(a16-a23);
+  a24=arg[1]? arg[1][11] : 0;
+  a16=(a16/a24);
+  a16=(a02+a16);
+  a13=(a13-a16);
+  a16=(a17*a04);
+  a07=(a16*a07);
+  a07=(a07/a10);
+  a13=(a13+a07);
+  a07=(a19*a01);
+  a22=(a07*a22);
+  a22=(a22/a21);
+  a13=(a13-a22);
+  a00=(a00*a01);
+  a00=(a00/a21);
+  a13=(a13+a00);
+  a22=(a18*a04);
+  a25=casadi_sq(a10);
+  a22=(a22/a25);
+  a17=(a17*a08);
+  a17=(a17/a25);
+  a03=(a03*a08);
+  a03=(a03/a10);
+  a17=(a17+a03);
+  a19=(a19*a09);
+  a19=(a19/a10);
+  a17=(a17+a19);
+  a17=(a17/a24);
+  a22=(a22-a17);
+  a17=(a15*a04);
+  a17=(a17/a10);
+  a22=(a22+a17);
+  a17=(a07*a04);
+  a17=(a17/a10);
+  a22=(a22-a17);
+  a13=(a13/a22);
+  a06=(a06-a13);
+  a01=(a01*a06);
+  a01=(a01/a10);
+  a01=(a01-a12);
+  a05=(a05*a01);
+  a02=(a02-a05);
+  a16=(a16*a01);
+  a16=(a16/a10);
+  a02=(a02-a16);
+  a04=(a04*a06);
+  a04=(a04/a21);
+  a11=(a11+a04);
+  a07=(a07*a11);
+  a07=(a07/a21);
+  a02=(a02+a07);
+  a02=(a02-a00);
+  if (res[0]!=0) res[0][0]=a02;
+  a15=(a15*a01);
+  a14=(a14+a15);
+  a18=(a18*a01);
+  a18=(a18/a10);
+  a14=(a14+a18);
+  a20=(a20*a11);
+  a20=(a20/a21);
+  a14=(a14+a20);
+  a14=(a14-a23);
+  if (res[0]!=0) res[0][1]=a14;
+  if (res[1]!=0) res[1][0]=a02;
+  if (res[1]!=0) res[1][1]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f138(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_contact_force_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_contact_force_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_contact_force_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_contact_force_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_contact_force_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_contact_force_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_contact_force_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_contact_force_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_contact_force_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_pos_contact_force_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_contact_force_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_contact_force_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "lambda";
+    case 1: return "lambda_nt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_contact_force_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_contact_force_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_contact_force_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_contact_force_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_pos_drawing:(x[6],p[13])->(points[8]) */
+static int casadi_f139(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a1;
+  a2=arg[0]? arg[0][4] : 0;
+  if (res[0]!=0) res[0][2]=a2;
+  a3=arg[0]? arg[0][5] : 0;
+  if (res[0]!=0) res[0][3]=a3;
+  a4=arg[1]? arg[1][1] : 0;
+  a5=arg[1]? arg[1][8] : 0;
+  a4=(a4*a5);
+  a5=arg[1]? arg[1][7] : 0;
+  a6=cos(a5);
+  a6=(a4*a6);
+  a0=(a0+a6);
+  if (res[0]!=0) res[0][4]=a0;
+  a5=sin(a5);
+  a4=(a4*a5);
+  a1=(a1-a4);
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a2;
+  if (res[0]!=0) res[0][7]=a3;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f139(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_drawing_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_drawing_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_drawing_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_drawing_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_drawing_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_drawing_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_drawing_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_drawing_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_drawing_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_pos_drawing_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_drawing_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_drawing_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "points";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_drawing_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_drawing_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s22;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_pos_energy:(x[6],p[13])->(E) */
+static int casadi_f140(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
+  a0=5.0000000000000000e-01;
+  a1=arg[1]? arg[1][3] : 0;
+  a2=(a0*a1);
+  a3=arg[1]? arg[1][1] : 0;
+  a4=casadi_sq(a3);
+  a4=(a2*a4);
+  a5=arg[0]? arg[0][0] : 0;
+  a6=arg[0]? arg[0][4] : 0;
+  a5=(a5-a6);
+  a5=casadi_sq(a5);
+  a6=arg[0]? arg[0][1] : 0;
+  a7=arg[0]? arg[0][5] : 0;
+  a6=(a6-a7);
+  a8=casadi_sq(a6);
+  a5=(a5+a8);
+  a2=(a2*a5);
+  a4=(a4+a2);
+  a2=arg[1]? arg[1][0] : 0;
+  a0=(a0*a2);
+  a8=arg[0]? arg[0][2] : 0;
+  a8=casadi_sq(a8);
+  a8=(a0*a8);
+  a4=(a4+a8);
+  a8=arg[0]? arg[0][3] : 0;
+  a8=casadi_sq(a8);
+  a0=(a0*a8);
+  a4=(a4+a0);
+  a0=arg[1]? arg[1][4] : 0;
+  a0=(a0*a2);
+  a7=(a0*a7);
+  a4=(a4+a7);
+  a0=(a0*a6);
+  a4=(a4+a0);
+  a1=(a1*a3);
+  a5=sqrt(a5);
+  a1=(a1*a5);
+  a4=(a4-a1);
+  if (res[0]!=0) res[0][0]=a4;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f140(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_energy_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_energy_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_energy_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_energy_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_energy_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_energy_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_energy_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_energy_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_energy_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_pos_energy_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_energy_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_energy_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "E";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_energy_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_energy_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_pos_kinematics:(x[6],p[13])->(bodies[6]) */
+static int casadi_f141(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][2]=a0;
+  a0=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][3]=a0;
+  a0=0.;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f141(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_kinematics_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_kinematics_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_kinematics_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_kinematics_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_kinematics_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_kinematics_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_kinematics_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_kinematics_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_kinematics_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_pos_kinematics_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_kinematics_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_kinematics_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "bodies";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_kinematics_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_kinematics_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_pos_mass_matrix:(x[6],p[13])->(M[2x2]) */
+static int casadi_f142(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a1=0.;
+  if (res[0]!=0) res[0][1]=a1;
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f142(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_mass_matrix_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_mass_matrix_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_mass_matrix_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_mass_matrix_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_mass_matrix_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_mass_matrix_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_mass_matrix_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_mass_matrix_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_mass_matrix_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_pos_mass_matrix_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_mass_matrix_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_mass_matrix_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "M";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_mass_matrix_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_mass_matrix_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_pos_max_duration:(p[13])->(T_max) */
+static int casadi_f143(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1, a2;
+  a0=40.;
+  a1=arg[0]? arg[0][1] : 0;
+  a2=arg[0]? arg[0][4] : 0;
+  a1=(a1/a2);
+  a1=sqrt(a1);
+  a0=(a0*a1);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f143(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_max_duration_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_max_duration_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_max_duration_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_max_duration_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_max_duration_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_max_duration_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_max_duration_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_max_duration_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_max_duration_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_pos_max_duration_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_max_duration_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_max_duration_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "T_max";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_max_duration_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_max_duration_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_pos_rhs:(x[6],p[13])->(xdot[6]) */
+static int casadi_f144(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[1]? arg[1][3] : 0;
+  a03=arg[0]? arg[0][0] : 0;
+  a04=arg[0]? arg[0][4] : 0;
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=arg[1]? arg[1][9] : 0;
+  a06=arg[0]? arg[0][1] : 0;
+  a07=arg[0]? arg[0][5] : 0;
+  a06=(a06-a07);
+  a07=(a05*a06);
+  a08=(a01*a03);
+  a09=casadi_sq(a03);
+  a10=casadi_sq(a06);
+  a11=(a09+a10);
+  a08=(a08/a11);
+  a12=(a00*a06);
+  a12=(a12/a11);
+  a08=(a08-a12);
+  a13=(a07*a08);
+  a14=(a02*a06);
+  a15=(a05*a03);
+  a16=(a15*a08);
+  a16=(a14+a16);
+  a17=arg[1]? arg[1][6] : 0;
+  a18=(a17*a03);
+  a19=(a18*a08);
+  a19=(a19/a11);
+  a16=(a16+a19);
+  a19=arg[1]? arg[1][5] : 0;
+  a20=(a19*a06);
+  a00=(a00*a03);
+  a21=sqrt(a11);
+  a00=(a00/a21);
+  a22=(a01*a06);
+  a22=(a22/a21);
+  a22=(a00+a22);
+  a23=(a20*a22);
+  a23=(a23/a21);
+  a16=(a16+a23);
+  a23=arg[1]? arg[1][1] : 0;
+  a02=(a02*a23);
+  a23=(a02*a06);
+  a23=(a23/a21);
+  a16=(a16-a23);
+  a24=arg[1]? arg[1][11] : 0;
+  a16=(a16/a24);
+  a16=(a04+a16);
+  a13=(a13-a16);
+  a16=(a17*a06);
+  a08=(a16*a08);
+  a08=(a08/a11);
+  a13=(a13+a08);
+  a08=(a19*a03);
+  a22=(a08*a22);
+  a22=(a22/a21);
+  a13=(a13-a22);
+  a02=(a02*a03);
+  a02=(a02/a21);
+  a13=(a13+a02);
+  a22=(a18*a06);
+  a25=casadi_sq(a11);
+  a22=(a22/a25);
+  a17=(a17*a09);
+  a17=(a17/a25);
+  a05=(a05*a09);
+  a05=(a05/a11);
+  a17=(a17+a05);
+  a19=(a19*a10);
+  a19=(a19/a11);
+  a17=(a17+a19);
+  a17=(a17/a24);
+  a22=(a22-a17);
+  a17=(a15*a06);
+  a17=(a17/a11);
+  a22=(a22+a17);
+  a17=(a08*a06);
+  a17=(a17/a11);
+  a22=(a22-a17);
+  a13=(a13/a22);
+  a01=(a01-a13);
+  a03=(a03*a01);
+  a03=(a03/a11);
+  a03=(a03-a12);
+  a07=(a07*a03);
+  a04=(a04-a07);
+  a16=(a16*a03);
+  a16=(a16/a11);
+  a04=(a04-a16);
+  a06=(a06*a01);
+  a06=(a06/a21);
+  a00=(a00+a06);
+  a08=(a08*a00);
+  a08=(a08/a21);
+  a04=(a04+a08);
+  a04=(a04-a02);
+  a02=arg[1]? arg[1][0] : 0;
+  a04=(a04/a02);
+  a04=(-a04);
+  if (res[0]!=0) res[0][2]=a04;
+  a04=arg[1]? arg[1][4] : 0;
+  a04=(a04*a02);
+  a04=(a04+a14);
+  a15=(a15*a03);
+  a04=(a04+a15);
+  a18=(a18*a03);
+  a18=(a18/a11);
+  a04=(a04+a18);
+  a20=(a20*a00);
+  a20=(a20/a21);
+  a04=(a04+a20);
+  a04=(a04-a23);
+  a04=(a04/a02);
+  a04=(-a04);
+  if (res[0]!=0) res[0][3]=a04;
+  a04=0.;
+  if (res[0]!=0) res[0][4]=a04;
+  if (res[0]!=0) res[0][5]=a13;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f144(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_rhs_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_rhs_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_rhs_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_rhs_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_rhs_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_rhs_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_rhs_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_rhs_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_rhs_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_pos_rhs_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_rhs_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "x";
+    case 1: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_rhs_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xdot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_rhs_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_rhs_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_pos_rhs_nd:(xhat[6],groups[10])->(xhat_dot[6],lambda_hat[2]) */
+static int casadi_f145(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25;
+  a00=arg[0]? arg[0][2] : 0;
+  if (res[0]!=0) res[0][0]=a00;
+  a01=arg[0]? arg[0][3] : 0;
+  if (res[0]!=0) res[0][1]=a01;
+  a02=arg[1]? arg[1][0] : 0;
+  a03=arg[0]? arg[0][0] : 0;
+  a04=arg[0]? arg[0][4] : 0;
+  a03=(a03-a04);
+  a04=(a02*a03);
+  a05=casadi_sq(a03);
+  a06=arg[0]? arg[0][1] : 0;
+  a07=arg[0]? arg[0][5] : 0;
+  a06=(a06-a07);
+  a07=casadi_sq(a06);
+  a08=(a05+a07);
+  a09=sqrt(a08);
+  a10=(a04/a09);
+  a11=(a04-a10);
+  a12=arg[1]? arg[1][4] : 0;
+  a13=(a12*a06);
+  a02=(a02*a06);
+  a14=(a02/a09);
+  a15=(a02-a14);
+  a16=(a12*a03);
+  a17=(a01*a03);
+  a17=(a17/a08);
+  a18=(a00*a06);
+  a18=(a18/a08);
+  a17=(a17-a18);
+  a19=(a16*a17);
+  a19=(a15+a19);
+  a20=arg[1]? arg[1][3] : 0;
+  a21=(a20*a03);
+  a22=(a21*a17);
+  a22=(a22/a08);
+  a19=(a19+a22);
+  a22=arg[1]? arg[1][2] : 0;
+  a23=(a22*a06);
+  a00=(a00*a03);
+  a00=(a00/a09);
+  a24=(a01*a06);
+  a24=(a24/a09);
+  a24=(a00+a24);
+  a25=(a23*a24);
+  a25=(a25/a09);
+  a19=(a19+a25);
+  a25=arg[1]? arg[1][8] : 0;
+  a19=(a19/a25);
+  a04=(a04+a19);
+  a10=(a10-a04);
+  a04=(a13*a17);
+  a10=(a10+a04);
+  a04=(a20*a06);
+  a17=(a04*a17);
+  a17=(a17/a08);
+  a10=(a10+a17);
+  a17=(a22*a03);
+  a24=(a17*a24);
+  a24=(a24/a09);
+  a10=(a10-a24);
+  a24=(a21*a06);
+  a19=casadi_sq(a08);
+  a24=(a24/a19);
+  a20=(a20*a05);
+  a20=(a20/a19);
+  a12=(a12*a05);
+  a12=(a12/a08);
+  a20=(a20+a12);
+  a22=(a22*a07);
+  a22=(a22/a08);
+  a20=(a20+a22);
+  a20=(a20/a25);
+  a24=(a24-a20);
+  a20=(a16*a06);
+  a20=(a20/a08);
+  a24=(a24+a20);
+  a20=(a17*a06);
+  a20=(a20/a08);
+  a24=(a24-a20);
+  a10=(a10/a24);
+  a01=(a01-a10);
+  a03=(a03*a01);
+  a03=(a03/a08);
+  a03=(a03-a18);
+  a13=(a13*a03);
+  a11=(a11-a13);
+  a04=(a04*a03);
+  a04=(a04/a08);
+  a11=(a11-a04);
+  a01=(a01*a06);
+  a01=(a01/a09);
+  a00=(a00+a01);
+  a17=(a17*a00);
+  a17=(a17/a09);
+  a11=(a11+a17);
+  a17=(-a11);
+  if (res[0]!=0) res[0][2]=a17;
+  a17=1.;
+  a17=(a17+a02);
+  a17=(a17-a14);
+  a16=(a16*a03);
+  a17=(a17+a16);
+  a21=(a21*a03);
+  a21=(a21/a08);
+  a17=(a17+a21);
+  a23=(a23*a00);
+  a23=(a23/a09);
+  a17=(a17+a23);
+  a17=(-a17);
+  if (res[0]!=0) res[0][3]=a17;
+  a17=0.;
+  if (res[0]!=0) res[0][4]=a17;
+  if (res[0]!=0) res[0][5]=a10;
+  if (res[1]!=0) res[1][0]=a11;
+  a15=(a15+a16);
+  a15=(a15+a21);
+  a15=(a15+a23);
+  if (res[1]!=0) res[1][1]=a15;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f145(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_rhs_nd_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_rhs_nd_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_rhs_nd_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_rhs_nd_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_rhs_nd_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_rhs_nd_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_rhs_nd_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_rhs_nd_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_rhs_nd_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_pos_rhs_nd_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_rhs_nd_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "xhat";
+    case 1: return "groups";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_rhs_nd_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "xhat_dot";
+    case 1: return "lambda_hat";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_rhs_nd_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_rhs_nd_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_rhs_nd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_rhs_nd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_pos_state_scale:(p[13])->(scale[6]) */
+static int casadi_f146(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  a1=arg[0]? arg[0][4] : 0;
+  a1=(a0/a1);
+  a1=sqrt(a1);
+  a1=(a0/a1);
+  if (res[0]!=0) res[0][2]=a1;
+  if (res[0]!=0) res[0][3]=a1;
+  if (res[0]!=0) res[0][4]=a0;
+  if (res[0]!=0) res[0][5]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f146(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_state_scale_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_state_scale_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_state_scale_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_state_scale_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_state_scale_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_state_scale_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_state_scale_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_state_scale_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_state_scale_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_pos_state_scale_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_state_scale_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_state_scale_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "scale";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_state_scale_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_state_scale_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s4;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_state_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_state_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_slip_pos_time_scale:(p[13])->(t_scale) */
+static int casadi_f147(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw;
+  (void)w;
+  (void)mem;
+  casadi_real a0, a1;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=arg[0]? arg[0][3] : 0;
+  a0=(a0/a1);
+  a0=sqrt(a0);
+  if (res[0]!=0) res[0][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_time_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f147(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_time_scale_alloc_mem(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_time_scale_init_mem(int mem) {
+  (void)mem;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_time_scale_free_mem(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_time_scale_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_time_scale_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_time_scale_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void parkourbot_stance_slip_pos_time_scale_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_time_scale_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int parkourbot_stance_slip_pos_time_scale_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real parkourbot_stance_slip_pos_time_scale_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_time_scale_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* parkourbot_stance_slip_pos_time_scale_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "t_scale";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_time_scale_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* parkourbot_stance_slip_pos_time_scale_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_time_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int parkourbot_stance_slip_pos_time_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* parkourbot_stance_state_scale:(p[13])->(scale[6]) */
+static int casadi_f148(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -5968,7 +22622,7 @@ static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f50(arg, res, iw, w, mem);
+  return casadi_f148(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale_alloc_mem(void) {
@@ -6052,8 +22706,8 @@ CASADI_SYMBOL_EXPORT int parkourbot_stance_state_scale_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* parkourbot_stance_time_scale:(p[12])->(t_scale) */
-static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* parkourbot_stance_time_scale:(p[13])->(t_scale) */
+static int casadi_f149(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw;
   (void)w;
   (void)mem;
@@ -6067,7 +22721,7 @@ static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_time_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f51(arg, res, iw, w, mem);
+  return casadi_f149(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int parkourbot_stance_time_scale_alloc_mem(void) {

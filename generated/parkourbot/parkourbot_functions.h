@@ -311,6 +311,90 @@ int parkourbot_guard_collapse_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define parkourbot_guard_collapse_jac_SZ_RES 1
 #define parkourbot_guard_collapse_jac_SZ_IW 0
 #define parkourbot_guard_collapse_jac_SZ_W 0
+int parkourbot_guard_collapse_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_collapse_stance_slip_neg_alloc_mem(void);
+int parkourbot_guard_collapse_stance_slip_neg_init_mem(int mem);
+void parkourbot_guard_collapse_stance_slip_neg_free_mem(int mem);
+int parkourbot_guard_collapse_stance_slip_neg_checkout(void);
+void parkourbot_guard_collapse_stance_slip_neg_release(int mem);
+void parkourbot_guard_collapse_stance_slip_neg_incref(void);
+void parkourbot_guard_collapse_stance_slip_neg_decref(void);
+casadi_int parkourbot_guard_collapse_stance_slip_neg_n_in(void);
+casadi_int parkourbot_guard_collapse_stance_slip_neg_n_out(void);
+casadi_real parkourbot_guard_collapse_stance_slip_neg_default_in(casadi_int i);
+const char* parkourbot_guard_collapse_stance_slip_neg_name_in(casadi_int i);
+const char* parkourbot_guard_collapse_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_collapse_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_collapse_stance_slip_neg_sparsity_out(casadi_int i);
+int parkourbot_guard_collapse_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_collapse_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_collapse_stance_slip_neg_SZ_ARG 2
+#define parkourbot_guard_collapse_stance_slip_neg_SZ_RES 1
+#define parkourbot_guard_collapse_stance_slip_neg_SZ_IW 0
+#define parkourbot_guard_collapse_stance_slip_neg_SZ_W 0
+int parkourbot_guard_collapse_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_collapse_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_guard_collapse_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_guard_collapse_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_guard_collapse_stance_slip_neg_jac_checkout(void);
+void parkourbot_guard_collapse_stance_slip_neg_jac_release(int mem);
+void parkourbot_guard_collapse_stance_slip_neg_jac_incref(void);
+void parkourbot_guard_collapse_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_guard_collapse_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_guard_collapse_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_guard_collapse_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_guard_collapse_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_guard_collapse_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_collapse_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_collapse_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_collapse_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_collapse_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_collapse_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_guard_collapse_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_guard_collapse_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_guard_collapse_stance_slip_neg_jac_SZ_W 0
+int parkourbot_guard_collapse_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_collapse_stance_slip_pos_alloc_mem(void);
+int parkourbot_guard_collapse_stance_slip_pos_init_mem(int mem);
+void parkourbot_guard_collapse_stance_slip_pos_free_mem(int mem);
+int parkourbot_guard_collapse_stance_slip_pos_checkout(void);
+void parkourbot_guard_collapse_stance_slip_pos_release(int mem);
+void parkourbot_guard_collapse_stance_slip_pos_incref(void);
+void parkourbot_guard_collapse_stance_slip_pos_decref(void);
+casadi_int parkourbot_guard_collapse_stance_slip_pos_n_in(void);
+casadi_int parkourbot_guard_collapse_stance_slip_pos_n_out(void);
+casadi_real parkourbot_guard_collapse_stance_slip_pos_default_in(casadi_int i);
+const char* parkourbot_guard_collapse_stance_slip_pos_name_in(casadi_int i);
+const char* parkourbot_guard_collapse_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_collapse_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_collapse_stance_slip_pos_sparsity_out(casadi_int i);
+int parkourbot_guard_collapse_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_collapse_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_collapse_stance_slip_pos_SZ_ARG 2
+#define parkourbot_guard_collapse_stance_slip_pos_SZ_RES 1
+#define parkourbot_guard_collapse_stance_slip_pos_SZ_IW 0
+#define parkourbot_guard_collapse_stance_slip_pos_SZ_W 0
+int parkourbot_guard_collapse_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_collapse_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_guard_collapse_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_guard_collapse_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_guard_collapse_stance_slip_pos_jac_checkout(void);
+void parkourbot_guard_collapse_stance_slip_pos_jac_release(int mem);
+void parkourbot_guard_collapse_stance_slip_pos_jac_incref(void);
+void parkourbot_guard_collapse_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_guard_collapse_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_guard_collapse_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_guard_collapse_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_guard_collapse_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_guard_collapse_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_collapse_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_collapse_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_collapse_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_collapse_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_collapse_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_guard_collapse_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_guard_collapse_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_guard_collapse_stance_slip_pos_jac_SZ_W 0
 int parkourbot_guard_fall_back(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_guard_fall_back_alloc_mem(void);
 int parkourbot_guard_fall_back_init_mem(int mem);
@@ -479,6 +563,258 @@ int parkourbot_guard_liftoff_leg_unloaded_jac_work_bytes(casadi_int *sz_arg, cas
 #define parkourbot_guard_liftoff_leg_unloaded_jac_SZ_RES 1
 #define parkourbot_guard_liftoff_leg_unloaded_jac_SZ_IW 0
 #define parkourbot_guard_liftoff_leg_unloaded_jac_SZ_W 0
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_alloc_mem(void);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_init_mem(int mem);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_free_mem(int mem);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_checkout(void);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_release(int mem);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_incref(void);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_decref(void);
+casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_n_in(void);
+casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_n_out(void);
+casadi_real parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_SZ_ARG 2
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_SZ_RES 1
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_SZ_IW 0
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_SZ_W 0
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_alloc_mem(void);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_init_mem(int mem);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_free_mem(int mem);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_checkout(void);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_release(int mem);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_incref(void);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_decref(void);
+casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_n_in(void);
+casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_n_out(void);
+casadi_real parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_SZ_ARG 2
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_SZ_RES 1
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_SZ_IW 0
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_enabled_SZ_W 0
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_checkout(void);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_release(int mem);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_incref(void);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_W 0
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_alloc_mem(void);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_init_mem(int mem);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_free_mem(int mem);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_checkout(void);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_release(int mem);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_incref(void);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_decref(void);
+casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_n_in(void);
+casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_n_out(void);
+casadi_real parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_SZ_ARG 2
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_SZ_RES 1
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_SZ_IW 0
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_SZ_W 0
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_alloc_mem(void);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_init_mem(int mem);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_free_mem(int mem);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_checkout(void);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_release(int mem);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_incref(void);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_decref(void);
+casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_n_in(void);
+casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_n_out(void);
+casadi_real parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_SZ_ARG 2
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_SZ_RES 1
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_SZ_IW 0
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_enabled_SZ_W 0
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_checkout(void);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_release(int mem);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_incref(void);
+void parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_guard_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_W 0
+int parkourbot_guard_liftoff_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_stance_slip_neg_alloc_mem(void);
+int parkourbot_guard_liftoff_stance_slip_neg_init_mem(int mem);
+void parkourbot_guard_liftoff_stance_slip_neg_free_mem(int mem);
+int parkourbot_guard_liftoff_stance_slip_neg_checkout(void);
+void parkourbot_guard_liftoff_stance_slip_neg_release(int mem);
+void parkourbot_guard_liftoff_stance_slip_neg_incref(void);
+void parkourbot_guard_liftoff_stance_slip_neg_decref(void);
+casadi_int parkourbot_guard_liftoff_stance_slip_neg_n_in(void);
+casadi_int parkourbot_guard_liftoff_stance_slip_neg_n_out(void);
+casadi_real parkourbot_guard_liftoff_stance_slip_neg_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_stance_slip_neg_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_stance_slip_neg_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_stance_slip_neg_SZ_ARG 2
+#define parkourbot_guard_liftoff_stance_slip_neg_SZ_RES 1
+#define parkourbot_guard_liftoff_stance_slip_neg_SZ_IW 0
+#define parkourbot_guard_liftoff_stance_slip_neg_SZ_W 0
+int parkourbot_guard_liftoff_stance_slip_neg_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_stance_slip_neg_enabled_alloc_mem(void);
+int parkourbot_guard_liftoff_stance_slip_neg_enabled_init_mem(int mem);
+void parkourbot_guard_liftoff_stance_slip_neg_enabled_free_mem(int mem);
+int parkourbot_guard_liftoff_stance_slip_neg_enabled_checkout(void);
+void parkourbot_guard_liftoff_stance_slip_neg_enabled_release(int mem);
+void parkourbot_guard_liftoff_stance_slip_neg_enabled_incref(void);
+void parkourbot_guard_liftoff_stance_slip_neg_enabled_decref(void);
+casadi_int parkourbot_guard_liftoff_stance_slip_neg_enabled_n_in(void);
+casadi_int parkourbot_guard_liftoff_stance_slip_neg_enabled_n_out(void);
+casadi_real parkourbot_guard_liftoff_stance_slip_neg_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_stance_slip_neg_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_stance_slip_neg_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_stance_slip_neg_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_stance_slip_neg_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_stance_slip_neg_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_stance_slip_neg_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_stance_slip_neg_enabled_SZ_ARG 2
+#define parkourbot_guard_liftoff_stance_slip_neg_enabled_SZ_RES 1
+#define parkourbot_guard_liftoff_stance_slip_neg_enabled_SZ_IW 0
+#define parkourbot_guard_liftoff_stance_slip_neg_enabled_SZ_W 0
+int parkourbot_guard_liftoff_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_guard_liftoff_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_guard_liftoff_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_guard_liftoff_stance_slip_neg_jac_checkout(void);
+void parkourbot_guard_liftoff_stance_slip_neg_jac_release(int mem);
+void parkourbot_guard_liftoff_stance_slip_neg_jac_incref(void);
+void parkourbot_guard_liftoff_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_guard_liftoff_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_guard_liftoff_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_guard_liftoff_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_guard_liftoff_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_guard_liftoff_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_guard_liftoff_stance_slip_neg_jac_SZ_W 0
+int parkourbot_guard_liftoff_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_stance_slip_pos_alloc_mem(void);
+int parkourbot_guard_liftoff_stance_slip_pos_init_mem(int mem);
+void parkourbot_guard_liftoff_stance_slip_pos_free_mem(int mem);
+int parkourbot_guard_liftoff_stance_slip_pos_checkout(void);
+void parkourbot_guard_liftoff_stance_slip_pos_release(int mem);
+void parkourbot_guard_liftoff_stance_slip_pos_incref(void);
+void parkourbot_guard_liftoff_stance_slip_pos_decref(void);
+casadi_int parkourbot_guard_liftoff_stance_slip_pos_n_in(void);
+casadi_int parkourbot_guard_liftoff_stance_slip_pos_n_out(void);
+casadi_real parkourbot_guard_liftoff_stance_slip_pos_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_stance_slip_pos_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_stance_slip_pos_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_stance_slip_pos_SZ_ARG 2
+#define parkourbot_guard_liftoff_stance_slip_pos_SZ_RES 1
+#define parkourbot_guard_liftoff_stance_slip_pos_SZ_IW 0
+#define parkourbot_guard_liftoff_stance_slip_pos_SZ_W 0
+int parkourbot_guard_liftoff_stance_slip_pos_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_stance_slip_pos_enabled_alloc_mem(void);
+int parkourbot_guard_liftoff_stance_slip_pos_enabled_init_mem(int mem);
+void parkourbot_guard_liftoff_stance_slip_pos_enabled_free_mem(int mem);
+int parkourbot_guard_liftoff_stance_slip_pos_enabled_checkout(void);
+void parkourbot_guard_liftoff_stance_slip_pos_enabled_release(int mem);
+void parkourbot_guard_liftoff_stance_slip_pos_enabled_incref(void);
+void parkourbot_guard_liftoff_stance_slip_pos_enabled_decref(void);
+casadi_int parkourbot_guard_liftoff_stance_slip_pos_enabled_n_in(void);
+casadi_int parkourbot_guard_liftoff_stance_slip_pos_enabled_n_out(void);
+casadi_real parkourbot_guard_liftoff_stance_slip_pos_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_stance_slip_pos_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_stance_slip_pos_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_stance_slip_pos_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_stance_slip_pos_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_stance_slip_pos_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_stance_slip_pos_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_stance_slip_pos_enabled_SZ_ARG 2
+#define parkourbot_guard_liftoff_stance_slip_pos_enabled_SZ_RES 1
+#define parkourbot_guard_liftoff_stance_slip_pos_enabled_SZ_IW 0
+#define parkourbot_guard_liftoff_stance_slip_pos_enabled_SZ_W 0
+int parkourbot_guard_liftoff_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_guard_liftoff_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_guard_liftoff_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_guard_liftoff_stance_slip_pos_jac_checkout(void);
+void parkourbot_guard_liftoff_stance_slip_pos_jac_release(int mem);
+void parkourbot_guard_liftoff_stance_slip_pos_jac_incref(void);
+void parkourbot_guard_liftoff_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_guard_liftoff_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_guard_liftoff_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_guard_liftoff_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_guard_liftoff_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_guard_liftoff_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_guard_liftoff_stance_slip_pos_jac_SZ_W 0
 int parkourbot_guard_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_guard_liftoff_unloaded_alloc_mem(void);
 int parkourbot_guard_liftoff_unloaded_init_mem(int mem);
@@ -542,6 +878,720 @@ int parkourbot_guard_liftoff_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_
 #define parkourbot_guard_liftoff_unloaded_jac_SZ_RES 1
 #define parkourbot_guard_liftoff_unloaded_jac_SZ_IW 0
 #define parkourbot_guard_liftoff_unloaded_jac_SZ_W 0
+int parkourbot_guard_liftoff_unloaded_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_unloaded_stance_slip_neg_alloc_mem(void);
+int parkourbot_guard_liftoff_unloaded_stance_slip_neg_init_mem(int mem);
+void parkourbot_guard_liftoff_unloaded_stance_slip_neg_free_mem(int mem);
+int parkourbot_guard_liftoff_unloaded_stance_slip_neg_checkout(void);
+void parkourbot_guard_liftoff_unloaded_stance_slip_neg_release(int mem);
+void parkourbot_guard_liftoff_unloaded_stance_slip_neg_incref(void);
+void parkourbot_guard_liftoff_unloaded_stance_slip_neg_decref(void);
+casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_neg_n_in(void);
+casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_neg_n_out(void);
+casadi_real parkourbot_guard_liftoff_unloaded_stance_slip_neg_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_unloaded_stance_slip_neg_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_unloaded_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_neg_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_unloaded_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_unloaded_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_unloaded_stance_slip_neg_SZ_ARG 2
+#define parkourbot_guard_liftoff_unloaded_stance_slip_neg_SZ_RES 1
+#define parkourbot_guard_liftoff_unloaded_stance_slip_neg_SZ_IW 0
+#define parkourbot_guard_liftoff_unloaded_stance_slip_neg_SZ_W 0
+int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_checkout(void);
+void parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_release(int mem);
+void parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_incref(void);
+void parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_guard_liftoff_unloaded_stance_slip_neg_jac_SZ_W 0
+int parkourbot_guard_liftoff_unloaded_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_unloaded_stance_slip_pos_alloc_mem(void);
+int parkourbot_guard_liftoff_unloaded_stance_slip_pos_init_mem(int mem);
+void parkourbot_guard_liftoff_unloaded_stance_slip_pos_free_mem(int mem);
+int parkourbot_guard_liftoff_unloaded_stance_slip_pos_checkout(void);
+void parkourbot_guard_liftoff_unloaded_stance_slip_pos_release(int mem);
+void parkourbot_guard_liftoff_unloaded_stance_slip_pos_incref(void);
+void parkourbot_guard_liftoff_unloaded_stance_slip_pos_decref(void);
+casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_pos_n_in(void);
+casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_pos_n_out(void);
+casadi_real parkourbot_guard_liftoff_unloaded_stance_slip_pos_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_unloaded_stance_slip_pos_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_unloaded_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_pos_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_unloaded_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_unloaded_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_unloaded_stance_slip_pos_SZ_ARG 2
+#define parkourbot_guard_liftoff_unloaded_stance_slip_pos_SZ_RES 1
+#define parkourbot_guard_liftoff_unloaded_stance_slip_pos_SZ_IW 0
+#define parkourbot_guard_liftoff_unloaded_stance_slip_pos_SZ_W 0
+int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_checkout(void);
+void parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_release(int mem);
+void parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_incref(void);
+void parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_guard_liftoff_unloaded_stance_slip_pos_jac_SZ_W 0
+int parkourbot_guard_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_begins_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_begins_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_begins_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_begins_checkout(void);
+void parkourbot_guard_stance_slip_neg_begins_release(int mem);
+void parkourbot_guard_stance_slip_neg_begins_incref(void);
+void parkourbot_guard_stance_slip_neg_begins_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_begins_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_begins_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_begins_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_begins_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_begins_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_begins_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_begins_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_begins_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_begins_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_begins_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_begins_SZ_W 0
+int parkourbot_guard_stance_slip_neg_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_begins_enabled_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_begins_enabled_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_begins_enabled_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_begins_enabled_checkout(void);
+void parkourbot_guard_stance_slip_neg_begins_enabled_release(int mem);
+void parkourbot_guard_stance_slip_neg_begins_enabled_incref(void);
+void parkourbot_guard_stance_slip_neg_begins_enabled_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_begins_enabled_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_begins_enabled_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_begins_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_begins_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_begins_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_begins_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_begins_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_begins_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_begins_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_begins_enabled_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_begins_enabled_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_begins_enabled_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_begins_enabled_SZ_W 0
+int parkourbot_guard_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_begins_jac_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_begins_jac_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_begins_jac_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_begins_jac_checkout(void);
+void parkourbot_guard_stance_slip_neg_begins_jac_release(int mem);
+void parkourbot_guard_stance_slip_neg_begins_jac_incref(void);
+void parkourbot_guard_stance_slip_neg_begins_jac_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_begins_jac_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_begins_jac_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_begins_jac_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_begins_jac_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_begins_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_begins_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_begins_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_begins_jac_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_begins_jac_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_begins_jac_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_begins_jac_SZ_W 0
+int parkourbot_guard_stance_slip_neg_inconsistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_inconsistent_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_inconsistent_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_inconsistent_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_inconsistent_checkout(void);
+void parkourbot_guard_stance_slip_neg_inconsistent_release(int mem);
+void parkourbot_guard_stance_slip_neg_inconsistent_incref(void);
+void parkourbot_guard_stance_slip_neg_inconsistent_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_inconsistent_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_inconsistent_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_inconsistent_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_inconsistent_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_inconsistent_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_inconsistent_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_inconsistent_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_inconsistent_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_inconsistent_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_inconsistent_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_inconsistent_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_inconsistent_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_inconsistent_SZ_W 0
+int parkourbot_guard_stance_slip_neg_inconsistent_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_inconsistent_enabled_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_inconsistent_enabled_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_inconsistent_enabled_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_inconsistent_enabled_checkout(void);
+void parkourbot_guard_stance_slip_neg_inconsistent_enabled_release(int mem);
+void parkourbot_guard_stance_slip_neg_inconsistent_enabled_incref(void);
+void parkourbot_guard_stance_slip_neg_inconsistent_enabled_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_inconsistent_enabled_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_inconsistent_enabled_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_inconsistent_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_inconsistent_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_inconsistent_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_inconsistent_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_inconsistent_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_inconsistent_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_inconsistent_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_inconsistent_enabled_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_inconsistent_enabled_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_inconsistent_enabled_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_inconsistent_enabled_SZ_W 0
+int parkourbot_guard_stance_slip_neg_inconsistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_inconsistent_jac_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_inconsistent_jac_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_inconsistent_jac_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_inconsistent_jac_checkout(void);
+void parkourbot_guard_stance_slip_neg_inconsistent_jac_release(int mem);
+void parkourbot_guard_stance_slip_neg_inconsistent_jac_incref(void);
+void parkourbot_guard_stance_slip_neg_inconsistent_jac_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_inconsistent_jac_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_inconsistent_jac_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_inconsistent_jac_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_inconsistent_jac_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_inconsistent_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_inconsistent_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_inconsistent_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_inconsistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_inconsistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_inconsistent_jac_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_inconsistent_jac_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_inconsistent_jac_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_inconsistent_jac_SZ_W 0
+int parkourbot_guard_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_reverses_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_reverses_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_reverses_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_reverses_checkout(void);
+void parkourbot_guard_stance_slip_neg_reverses_release(int mem);
+void parkourbot_guard_stance_slip_neg_reverses_incref(void);
+void parkourbot_guard_stance_slip_neg_reverses_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_reverses_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_reverses_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_reverses_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_reverses_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_reverses_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_reverses_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_reverses_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_reverses_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_reverses_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_reverses_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_reverses_SZ_W 0
+int parkourbot_guard_stance_slip_neg_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_reverses_enabled_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_reverses_enabled_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_reverses_enabled_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_reverses_enabled_checkout(void);
+void parkourbot_guard_stance_slip_neg_reverses_enabled_release(int mem);
+void parkourbot_guard_stance_slip_neg_reverses_enabled_incref(void);
+void parkourbot_guard_stance_slip_neg_reverses_enabled_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_reverses_enabled_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_reverses_enabled_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_reverses_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_reverses_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_reverses_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_reverses_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_reverses_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_reverses_enabled_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_reverses_enabled_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_reverses_enabled_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_reverses_enabled_SZ_W 0
+int parkourbot_guard_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_reverses_jac_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_reverses_jac_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_reverses_jac_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_reverses_jac_checkout(void);
+void parkourbot_guard_stance_slip_neg_reverses_jac_release(int mem);
+void parkourbot_guard_stance_slip_neg_reverses_jac_incref(void);
+void parkourbot_guard_stance_slip_neg_reverses_jac_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_reverses_jac_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_reverses_jac_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_reverses_jac_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_reverses_jac_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_reverses_jac_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_reverses_jac_SZ_W 0
+int parkourbot_guard_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_sticks_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_sticks_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_sticks_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_sticks_checkout(void);
+void parkourbot_guard_stance_slip_neg_sticks_release(int mem);
+void parkourbot_guard_stance_slip_neg_sticks_incref(void);
+void parkourbot_guard_stance_slip_neg_sticks_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_sticks_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_sticks_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_sticks_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_sticks_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_sticks_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_sticks_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_sticks_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_sticks_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_sticks_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_sticks_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_sticks_SZ_W 0
+int parkourbot_guard_stance_slip_neg_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_sticks_enabled_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_sticks_enabled_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_sticks_enabled_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_sticks_enabled_checkout(void);
+void parkourbot_guard_stance_slip_neg_sticks_enabled_release(int mem);
+void parkourbot_guard_stance_slip_neg_sticks_enabled_incref(void);
+void parkourbot_guard_stance_slip_neg_sticks_enabled_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_sticks_enabled_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_sticks_enabled_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_sticks_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_sticks_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_sticks_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_sticks_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_sticks_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_sticks_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_sticks_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_sticks_enabled_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_sticks_enabled_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_sticks_enabled_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_sticks_enabled_SZ_W 0
+int parkourbot_guard_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_sticks_jac_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_sticks_jac_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_sticks_jac_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_sticks_jac_checkout(void);
+void parkourbot_guard_stance_slip_neg_sticks_jac_release(int mem);
+void parkourbot_guard_stance_slip_neg_sticks_jac_incref(void);
+void parkourbot_guard_stance_slip_neg_sticks_jac_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_sticks_jac_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_sticks_jac_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_sticks_jac_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_sticks_jac_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_sticks_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_sticks_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_sticks_jac_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_sticks_jac_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_sticks_jac_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_sticks_jac_SZ_W 0
+int parkourbot_guard_stance_slip_neg_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_stops_inconsistently_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_checkout(void);
+void parkourbot_guard_stance_slip_neg_stops_inconsistently_release(int mem);
+void parkourbot_guard_stance_slip_neg_stops_inconsistently_incref(void);
+void parkourbot_guard_stance_slip_neg_stops_inconsistently_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_stops_inconsistently_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_stops_inconsistently_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_stops_inconsistently_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_stops_inconsistently_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_stops_inconsistently_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_stops_inconsistently_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_stops_inconsistently_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_stops_inconsistently_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_stops_inconsistently_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_stops_inconsistently_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_stops_inconsistently_SZ_W 0
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_checkout(void);
+void parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_release(int mem);
+void parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_incref(void);
+void parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_stops_inconsistently_enabled_SZ_W 0
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_alloc_mem(void);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_init_mem(int mem);
+void parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_free_mem(int mem);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_checkout(void);
+void parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_release(int mem);
+void parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_incref(void);
+void parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_decref(void);
+casadi_int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_n_in(void);
+casadi_int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_n_out(void);
+casadi_real parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_SZ_ARG 2
+#define parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_SZ_RES 1
+#define parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_SZ_IW 0
+#define parkourbot_guard_stance_slip_neg_stops_inconsistently_jac_SZ_W 0
+int parkourbot_guard_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_begins_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_begins_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_begins_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_begins_checkout(void);
+void parkourbot_guard_stance_slip_pos_begins_release(int mem);
+void parkourbot_guard_stance_slip_pos_begins_incref(void);
+void parkourbot_guard_stance_slip_pos_begins_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_begins_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_begins_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_begins_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_begins_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_begins_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_begins_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_begins_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_begins_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_begins_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_begins_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_begins_SZ_W 0
+int parkourbot_guard_stance_slip_pos_begins_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_begins_enabled_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_begins_enabled_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_begins_enabled_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_begins_enabled_checkout(void);
+void parkourbot_guard_stance_slip_pos_begins_enabled_release(int mem);
+void parkourbot_guard_stance_slip_pos_begins_enabled_incref(void);
+void parkourbot_guard_stance_slip_pos_begins_enabled_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_begins_enabled_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_begins_enabled_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_begins_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_begins_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_begins_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_begins_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_begins_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_begins_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_begins_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_begins_enabled_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_begins_enabled_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_begins_enabled_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_begins_enabled_SZ_W 0
+int parkourbot_guard_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_begins_jac_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_begins_jac_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_begins_jac_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_begins_jac_checkout(void);
+void parkourbot_guard_stance_slip_pos_begins_jac_release(int mem);
+void parkourbot_guard_stance_slip_pos_begins_jac_incref(void);
+void parkourbot_guard_stance_slip_pos_begins_jac_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_begins_jac_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_begins_jac_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_begins_jac_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_begins_jac_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_begins_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_begins_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_begins_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_begins_jac_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_begins_jac_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_begins_jac_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_begins_jac_SZ_W 0
+int parkourbot_guard_stance_slip_pos_inconsistent(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_inconsistent_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_inconsistent_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_inconsistent_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_inconsistent_checkout(void);
+void parkourbot_guard_stance_slip_pos_inconsistent_release(int mem);
+void parkourbot_guard_stance_slip_pos_inconsistent_incref(void);
+void parkourbot_guard_stance_slip_pos_inconsistent_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_inconsistent_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_inconsistent_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_inconsistent_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_inconsistent_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_inconsistent_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_inconsistent_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_inconsistent_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_inconsistent_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_inconsistent_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_inconsistent_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_inconsistent_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_inconsistent_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_inconsistent_SZ_W 0
+int parkourbot_guard_stance_slip_pos_inconsistent_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_inconsistent_enabled_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_inconsistent_enabled_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_inconsistent_enabled_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_inconsistent_enabled_checkout(void);
+void parkourbot_guard_stance_slip_pos_inconsistent_enabled_release(int mem);
+void parkourbot_guard_stance_slip_pos_inconsistent_enabled_incref(void);
+void parkourbot_guard_stance_slip_pos_inconsistent_enabled_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_inconsistent_enabled_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_inconsistent_enabled_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_inconsistent_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_inconsistent_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_inconsistent_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_inconsistent_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_inconsistent_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_inconsistent_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_inconsistent_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_inconsistent_enabled_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_inconsistent_enabled_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_inconsistent_enabled_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_inconsistent_enabled_SZ_W 0
+int parkourbot_guard_stance_slip_pos_inconsistent_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_inconsistent_jac_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_inconsistent_jac_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_inconsistent_jac_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_inconsistent_jac_checkout(void);
+void parkourbot_guard_stance_slip_pos_inconsistent_jac_release(int mem);
+void parkourbot_guard_stance_slip_pos_inconsistent_jac_incref(void);
+void parkourbot_guard_stance_slip_pos_inconsistent_jac_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_inconsistent_jac_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_inconsistent_jac_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_inconsistent_jac_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_inconsistent_jac_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_inconsistent_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_inconsistent_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_inconsistent_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_inconsistent_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_inconsistent_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_inconsistent_jac_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_inconsistent_jac_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_inconsistent_jac_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_inconsistent_jac_SZ_W 0
+int parkourbot_guard_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_reverses_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_reverses_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_reverses_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_reverses_checkout(void);
+void parkourbot_guard_stance_slip_pos_reverses_release(int mem);
+void parkourbot_guard_stance_slip_pos_reverses_incref(void);
+void parkourbot_guard_stance_slip_pos_reverses_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_reverses_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_reverses_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_reverses_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_reverses_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_reverses_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_reverses_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_reverses_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_reverses_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_reverses_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_reverses_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_reverses_SZ_W 0
+int parkourbot_guard_stance_slip_pos_reverses_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_reverses_enabled_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_reverses_enabled_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_reverses_enabled_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_reverses_enabled_checkout(void);
+void parkourbot_guard_stance_slip_pos_reverses_enabled_release(int mem);
+void parkourbot_guard_stance_slip_pos_reverses_enabled_incref(void);
+void parkourbot_guard_stance_slip_pos_reverses_enabled_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_reverses_enabled_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_reverses_enabled_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_reverses_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_reverses_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_reverses_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_reverses_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_reverses_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_reverses_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_reverses_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_reverses_enabled_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_reverses_enabled_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_reverses_enabled_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_reverses_enabled_SZ_W 0
+int parkourbot_guard_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_reverses_jac_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_reverses_jac_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_reverses_jac_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_reverses_jac_checkout(void);
+void parkourbot_guard_stance_slip_pos_reverses_jac_release(int mem);
+void parkourbot_guard_stance_slip_pos_reverses_jac_incref(void);
+void parkourbot_guard_stance_slip_pos_reverses_jac_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_reverses_jac_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_reverses_jac_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_reverses_jac_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_reverses_jac_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_reverses_jac_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_reverses_jac_SZ_W 0
+int parkourbot_guard_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_sticks_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_sticks_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_sticks_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_sticks_checkout(void);
+void parkourbot_guard_stance_slip_pos_sticks_release(int mem);
+void parkourbot_guard_stance_slip_pos_sticks_incref(void);
+void parkourbot_guard_stance_slip_pos_sticks_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_sticks_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_sticks_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_sticks_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_sticks_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_sticks_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_sticks_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_sticks_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_sticks_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_sticks_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_sticks_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_sticks_SZ_W 0
+int parkourbot_guard_stance_slip_pos_sticks_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_sticks_enabled_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_sticks_enabled_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_sticks_enabled_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_sticks_enabled_checkout(void);
+void parkourbot_guard_stance_slip_pos_sticks_enabled_release(int mem);
+void parkourbot_guard_stance_slip_pos_sticks_enabled_incref(void);
+void parkourbot_guard_stance_slip_pos_sticks_enabled_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_sticks_enabled_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_sticks_enabled_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_sticks_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_sticks_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_sticks_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_sticks_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_sticks_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_sticks_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_sticks_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_sticks_enabled_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_sticks_enabled_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_sticks_enabled_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_sticks_enabled_SZ_W 0
+int parkourbot_guard_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_sticks_jac_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_sticks_jac_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_sticks_jac_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_sticks_jac_checkout(void);
+void parkourbot_guard_stance_slip_pos_sticks_jac_release(int mem);
+void parkourbot_guard_stance_slip_pos_sticks_jac_incref(void);
+void parkourbot_guard_stance_slip_pos_sticks_jac_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_sticks_jac_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_sticks_jac_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_sticks_jac_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_sticks_jac_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_sticks_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_sticks_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_sticks_jac_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_sticks_jac_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_sticks_jac_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_sticks_jac_SZ_W 0
+int parkourbot_guard_stance_slip_pos_stops_inconsistently(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_stops_inconsistently_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_checkout(void);
+void parkourbot_guard_stance_slip_pos_stops_inconsistently_release(int mem);
+void parkourbot_guard_stance_slip_pos_stops_inconsistently_incref(void);
+void parkourbot_guard_stance_slip_pos_stops_inconsistently_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_stops_inconsistently_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_stops_inconsistently_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_stops_inconsistently_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_stops_inconsistently_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_stops_inconsistently_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_stops_inconsistently_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_stops_inconsistently_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_stops_inconsistently_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_stops_inconsistently_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_stops_inconsistently_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_stops_inconsistently_SZ_W 0
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_checkout(void);
+void parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_release(int mem);
+void parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_incref(void);
+void parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_stops_inconsistently_enabled_SZ_W 0
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_alloc_mem(void);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_init_mem(int mem);
+void parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_free_mem(int mem);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_checkout(void);
+void parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_release(int mem);
+void parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_incref(void);
+void parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_decref(void);
+casadi_int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_n_in(void);
+casadi_int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_n_out(void);
+casadi_real parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_default_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_name_in(casadi_int i);
+const char* parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_sparsity_out(casadi_int i);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_SZ_ARG 2
+#define parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_SZ_RES 1
+#define parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_SZ_IW 0
+#define parkourbot_guard_stance_slip_pos_stops_inconsistently_jac_SZ_W 0
 int parkourbot_guard_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_guard_touchdown_alloc_mem(void);
 int parkourbot_guard_touchdown_init_mem(int mem);
@@ -689,6 +1739,174 @@ int parkourbot_reset_liftoff_leg_unloaded_jac_work_bytes(casadi_int *sz_arg, cas
 #define parkourbot_reset_liftoff_leg_unloaded_jac_SZ_RES 1
 #define parkourbot_reset_liftoff_leg_unloaded_jac_SZ_IW 0
 #define parkourbot_reset_liftoff_leg_unloaded_jac_SZ_W 0
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_alloc_mem(void);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_init_mem(int mem);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_free_mem(int mem);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_checkout(void);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_release(int mem);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_incref(void);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_decref(void);
+casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_n_in(void);
+casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_n_out(void);
+casadi_real parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_default_in(casadi_int i);
+const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_name_in(casadi_int i);
+const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_sparsity_out(casadi_int i);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_SZ_ARG 2
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_SZ_RES 1
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_SZ_IW 0
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_SZ_W 0
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_checkout(void);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_release(int mem);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_incref(void);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_neg_jac_SZ_W 0
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_alloc_mem(void);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_init_mem(int mem);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_free_mem(int mem);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_checkout(void);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_release(int mem);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_incref(void);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_decref(void);
+casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_n_in(void);
+casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_n_out(void);
+casadi_real parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_default_in(casadi_int i);
+const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_name_in(casadi_int i);
+const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_sparsity_out(casadi_int i);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_SZ_ARG 2
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_SZ_RES 1
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_SZ_IW 0
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_SZ_W 0
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_checkout(void);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_release(int mem);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_incref(void);
+void parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_reset_liftoff_leg_unloaded_stance_slip_pos_jac_SZ_W 0
+int parkourbot_reset_liftoff_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_liftoff_stance_slip_neg_alloc_mem(void);
+int parkourbot_reset_liftoff_stance_slip_neg_init_mem(int mem);
+void parkourbot_reset_liftoff_stance_slip_neg_free_mem(int mem);
+int parkourbot_reset_liftoff_stance_slip_neg_checkout(void);
+void parkourbot_reset_liftoff_stance_slip_neg_release(int mem);
+void parkourbot_reset_liftoff_stance_slip_neg_incref(void);
+void parkourbot_reset_liftoff_stance_slip_neg_decref(void);
+casadi_int parkourbot_reset_liftoff_stance_slip_neg_n_in(void);
+casadi_int parkourbot_reset_liftoff_stance_slip_neg_n_out(void);
+casadi_real parkourbot_reset_liftoff_stance_slip_neg_default_in(casadi_int i);
+const char* parkourbot_reset_liftoff_stance_slip_neg_name_in(casadi_int i);
+const char* parkourbot_reset_liftoff_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_stance_slip_neg_sparsity_out(casadi_int i);
+int parkourbot_reset_liftoff_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_liftoff_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_liftoff_stance_slip_neg_SZ_ARG 2
+#define parkourbot_reset_liftoff_stance_slip_neg_SZ_RES 1
+#define parkourbot_reset_liftoff_stance_slip_neg_SZ_IW 0
+#define parkourbot_reset_liftoff_stance_slip_neg_SZ_W 0
+int parkourbot_reset_liftoff_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_liftoff_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_reset_liftoff_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_reset_liftoff_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_reset_liftoff_stance_slip_neg_jac_checkout(void);
+void parkourbot_reset_liftoff_stance_slip_neg_jac_release(int mem);
+void parkourbot_reset_liftoff_stance_slip_neg_jac_incref(void);
+void parkourbot_reset_liftoff_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_reset_liftoff_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_reset_liftoff_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_reset_liftoff_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_reset_liftoff_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_reset_liftoff_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_reset_liftoff_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_liftoff_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_liftoff_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_reset_liftoff_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_reset_liftoff_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_reset_liftoff_stance_slip_neg_jac_SZ_W 0
+int parkourbot_reset_liftoff_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_liftoff_stance_slip_pos_alloc_mem(void);
+int parkourbot_reset_liftoff_stance_slip_pos_init_mem(int mem);
+void parkourbot_reset_liftoff_stance_slip_pos_free_mem(int mem);
+int parkourbot_reset_liftoff_stance_slip_pos_checkout(void);
+void parkourbot_reset_liftoff_stance_slip_pos_release(int mem);
+void parkourbot_reset_liftoff_stance_slip_pos_incref(void);
+void parkourbot_reset_liftoff_stance_slip_pos_decref(void);
+casadi_int parkourbot_reset_liftoff_stance_slip_pos_n_in(void);
+casadi_int parkourbot_reset_liftoff_stance_slip_pos_n_out(void);
+casadi_real parkourbot_reset_liftoff_stance_slip_pos_default_in(casadi_int i);
+const char* parkourbot_reset_liftoff_stance_slip_pos_name_in(casadi_int i);
+const char* parkourbot_reset_liftoff_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_stance_slip_pos_sparsity_out(casadi_int i);
+int parkourbot_reset_liftoff_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_liftoff_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_liftoff_stance_slip_pos_SZ_ARG 2
+#define parkourbot_reset_liftoff_stance_slip_pos_SZ_RES 1
+#define parkourbot_reset_liftoff_stance_slip_pos_SZ_IW 0
+#define parkourbot_reset_liftoff_stance_slip_pos_SZ_W 0
+int parkourbot_reset_liftoff_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_liftoff_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_reset_liftoff_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_reset_liftoff_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_reset_liftoff_stance_slip_pos_jac_checkout(void);
+void parkourbot_reset_liftoff_stance_slip_pos_jac_release(int mem);
+void parkourbot_reset_liftoff_stance_slip_pos_jac_incref(void);
+void parkourbot_reset_liftoff_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_reset_liftoff_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_reset_liftoff_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_reset_liftoff_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_reset_liftoff_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_reset_liftoff_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_reset_liftoff_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_liftoff_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_liftoff_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_reset_liftoff_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_reset_liftoff_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_reset_liftoff_stance_slip_pos_jac_SZ_W 0
 int parkourbot_reset_liftoff_unloaded(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_reset_liftoff_unloaded_alloc_mem(void);
 int parkourbot_reset_liftoff_unloaded_init_mem(int mem);
@@ -731,6 +1949,342 @@ int parkourbot_reset_liftoff_unloaded_jac_work_bytes(casadi_int *sz_arg, casadi_
 #define parkourbot_reset_liftoff_unloaded_jac_SZ_RES 1
 #define parkourbot_reset_liftoff_unloaded_jac_SZ_IW 0
 #define parkourbot_reset_liftoff_unloaded_jac_SZ_W 0
+int parkourbot_reset_liftoff_unloaded_stance_slip_neg(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_liftoff_unloaded_stance_slip_neg_alloc_mem(void);
+int parkourbot_reset_liftoff_unloaded_stance_slip_neg_init_mem(int mem);
+void parkourbot_reset_liftoff_unloaded_stance_slip_neg_free_mem(int mem);
+int parkourbot_reset_liftoff_unloaded_stance_slip_neg_checkout(void);
+void parkourbot_reset_liftoff_unloaded_stance_slip_neg_release(int mem);
+void parkourbot_reset_liftoff_unloaded_stance_slip_neg_incref(void);
+void parkourbot_reset_liftoff_unloaded_stance_slip_neg_decref(void);
+casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_neg_n_in(void);
+casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_neg_n_out(void);
+casadi_real parkourbot_reset_liftoff_unloaded_stance_slip_neg_default_in(casadi_int i);
+const char* parkourbot_reset_liftoff_unloaded_stance_slip_neg_name_in(casadi_int i);
+const char* parkourbot_reset_liftoff_unloaded_stance_slip_neg_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_neg_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_neg_sparsity_out(casadi_int i);
+int parkourbot_reset_liftoff_unloaded_stance_slip_neg_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_liftoff_unloaded_stance_slip_neg_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_liftoff_unloaded_stance_slip_neg_SZ_ARG 2
+#define parkourbot_reset_liftoff_unloaded_stance_slip_neg_SZ_RES 1
+#define parkourbot_reset_liftoff_unloaded_stance_slip_neg_SZ_IW 0
+#define parkourbot_reset_liftoff_unloaded_stance_slip_neg_SZ_W 0
+int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_alloc_mem(void);
+int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_init_mem(int mem);
+void parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_free_mem(int mem);
+int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_checkout(void);
+void parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_release(int mem);
+void parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_incref(void);
+void parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_decref(void);
+casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_n_in(void);
+casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_n_out(void);
+casadi_real parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_default_in(casadi_int i);
+const char* parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_name_in(casadi_int i);
+const char* parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_sparsity_out(casadi_int i);
+int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_SZ_ARG 2
+#define parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_SZ_RES 1
+#define parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_SZ_IW 0
+#define parkourbot_reset_liftoff_unloaded_stance_slip_neg_jac_SZ_W 0
+int parkourbot_reset_liftoff_unloaded_stance_slip_pos(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_liftoff_unloaded_stance_slip_pos_alloc_mem(void);
+int parkourbot_reset_liftoff_unloaded_stance_slip_pos_init_mem(int mem);
+void parkourbot_reset_liftoff_unloaded_stance_slip_pos_free_mem(int mem);
+int parkourbot_reset_liftoff_unloaded_stance_slip_pos_checkout(void);
+void parkourbot_reset_liftoff_unloaded_stance_slip_pos_release(int mem);
+void parkourbot_reset_liftoff_unloaded_stance_slip_pos_incref(void);
+void parkourbot_reset_liftoff_unloaded_stance_slip_pos_decref(void);
+casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_pos_n_in(void);
+casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_pos_n_out(void);
+casadi_real parkourbot_reset_liftoff_unloaded_stance_slip_pos_default_in(casadi_int i);
+const char* parkourbot_reset_liftoff_unloaded_stance_slip_pos_name_in(casadi_int i);
+const char* parkourbot_reset_liftoff_unloaded_stance_slip_pos_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_pos_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_pos_sparsity_out(casadi_int i);
+int parkourbot_reset_liftoff_unloaded_stance_slip_pos_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_liftoff_unloaded_stance_slip_pos_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_liftoff_unloaded_stance_slip_pos_SZ_ARG 2
+#define parkourbot_reset_liftoff_unloaded_stance_slip_pos_SZ_RES 1
+#define parkourbot_reset_liftoff_unloaded_stance_slip_pos_SZ_IW 0
+#define parkourbot_reset_liftoff_unloaded_stance_slip_pos_SZ_W 0
+int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_alloc_mem(void);
+int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_init_mem(int mem);
+void parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_free_mem(int mem);
+int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_checkout(void);
+void parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_release(int mem);
+void parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_incref(void);
+void parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_decref(void);
+casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_n_in(void);
+casadi_int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_n_out(void);
+casadi_real parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_default_in(casadi_int i);
+const char* parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_name_in(casadi_int i);
+const char* parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_sparsity_out(casadi_int i);
+int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_SZ_ARG 2
+#define parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_SZ_RES 1
+#define parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_SZ_IW 0
+#define parkourbot_reset_liftoff_unloaded_stance_slip_pos_jac_SZ_W 0
+int parkourbot_reset_stance_slip_neg_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_stance_slip_neg_begins_alloc_mem(void);
+int parkourbot_reset_stance_slip_neg_begins_init_mem(int mem);
+void parkourbot_reset_stance_slip_neg_begins_free_mem(int mem);
+int parkourbot_reset_stance_slip_neg_begins_checkout(void);
+void parkourbot_reset_stance_slip_neg_begins_release(int mem);
+void parkourbot_reset_stance_slip_neg_begins_incref(void);
+void parkourbot_reset_stance_slip_neg_begins_decref(void);
+casadi_int parkourbot_reset_stance_slip_neg_begins_n_in(void);
+casadi_int parkourbot_reset_stance_slip_neg_begins_n_out(void);
+casadi_real parkourbot_reset_stance_slip_neg_begins_default_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_neg_begins_name_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_neg_begins_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_neg_begins_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_neg_begins_sparsity_out(casadi_int i);
+int parkourbot_reset_stance_slip_neg_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_stance_slip_neg_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_stance_slip_neg_begins_SZ_ARG 2
+#define parkourbot_reset_stance_slip_neg_begins_SZ_RES 1
+#define parkourbot_reset_stance_slip_neg_begins_SZ_IW 0
+#define parkourbot_reset_stance_slip_neg_begins_SZ_W 0
+int parkourbot_reset_stance_slip_neg_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_stance_slip_neg_begins_jac_alloc_mem(void);
+int parkourbot_reset_stance_slip_neg_begins_jac_init_mem(int mem);
+void parkourbot_reset_stance_slip_neg_begins_jac_free_mem(int mem);
+int parkourbot_reset_stance_slip_neg_begins_jac_checkout(void);
+void parkourbot_reset_stance_slip_neg_begins_jac_release(int mem);
+void parkourbot_reset_stance_slip_neg_begins_jac_incref(void);
+void parkourbot_reset_stance_slip_neg_begins_jac_decref(void);
+casadi_int parkourbot_reset_stance_slip_neg_begins_jac_n_in(void);
+casadi_int parkourbot_reset_stance_slip_neg_begins_jac_n_out(void);
+casadi_real parkourbot_reset_stance_slip_neg_begins_jac_default_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_neg_begins_jac_name_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_neg_begins_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_neg_begins_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_neg_begins_jac_sparsity_out(casadi_int i);
+int parkourbot_reset_stance_slip_neg_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_stance_slip_neg_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_stance_slip_neg_begins_jac_SZ_ARG 2
+#define parkourbot_reset_stance_slip_neg_begins_jac_SZ_RES 1
+#define parkourbot_reset_stance_slip_neg_begins_jac_SZ_IW 0
+#define parkourbot_reset_stance_slip_neg_begins_jac_SZ_W 0
+int parkourbot_reset_stance_slip_neg_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_stance_slip_neg_reverses_alloc_mem(void);
+int parkourbot_reset_stance_slip_neg_reverses_init_mem(int mem);
+void parkourbot_reset_stance_slip_neg_reverses_free_mem(int mem);
+int parkourbot_reset_stance_slip_neg_reverses_checkout(void);
+void parkourbot_reset_stance_slip_neg_reverses_release(int mem);
+void parkourbot_reset_stance_slip_neg_reverses_incref(void);
+void parkourbot_reset_stance_slip_neg_reverses_decref(void);
+casadi_int parkourbot_reset_stance_slip_neg_reverses_n_in(void);
+casadi_int parkourbot_reset_stance_slip_neg_reverses_n_out(void);
+casadi_real parkourbot_reset_stance_slip_neg_reverses_default_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_neg_reverses_name_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_neg_reverses_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_neg_reverses_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_neg_reverses_sparsity_out(casadi_int i);
+int parkourbot_reset_stance_slip_neg_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_stance_slip_neg_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_stance_slip_neg_reverses_SZ_ARG 2
+#define parkourbot_reset_stance_slip_neg_reverses_SZ_RES 1
+#define parkourbot_reset_stance_slip_neg_reverses_SZ_IW 0
+#define parkourbot_reset_stance_slip_neg_reverses_SZ_W 0
+int parkourbot_reset_stance_slip_neg_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_stance_slip_neg_reverses_jac_alloc_mem(void);
+int parkourbot_reset_stance_slip_neg_reverses_jac_init_mem(int mem);
+void parkourbot_reset_stance_slip_neg_reverses_jac_free_mem(int mem);
+int parkourbot_reset_stance_slip_neg_reverses_jac_checkout(void);
+void parkourbot_reset_stance_slip_neg_reverses_jac_release(int mem);
+void parkourbot_reset_stance_slip_neg_reverses_jac_incref(void);
+void parkourbot_reset_stance_slip_neg_reverses_jac_decref(void);
+casadi_int parkourbot_reset_stance_slip_neg_reverses_jac_n_in(void);
+casadi_int parkourbot_reset_stance_slip_neg_reverses_jac_n_out(void);
+casadi_real parkourbot_reset_stance_slip_neg_reverses_jac_default_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_neg_reverses_jac_name_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_neg_reverses_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_neg_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_neg_reverses_jac_sparsity_out(casadi_int i);
+int parkourbot_reset_stance_slip_neg_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_stance_slip_neg_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_stance_slip_neg_reverses_jac_SZ_ARG 2
+#define parkourbot_reset_stance_slip_neg_reverses_jac_SZ_RES 1
+#define parkourbot_reset_stance_slip_neg_reverses_jac_SZ_IW 0
+#define parkourbot_reset_stance_slip_neg_reverses_jac_SZ_W 0
+int parkourbot_reset_stance_slip_neg_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_stance_slip_neg_sticks_alloc_mem(void);
+int parkourbot_reset_stance_slip_neg_sticks_init_mem(int mem);
+void parkourbot_reset_stance_slip_neg_sticks_free_mem(int mem);
+int parkourbot_reset_stance_slip_neg_sticks_checkout(void);
+void parkourbot_reset_stance_slip_neg_sticks_release(int mem);
+void parkourbot_reset_stance_slip_neg_sticks_incref(void);
+void parkourbot_reset_stance_slip_neg_sticks_decref(void);
+casadi_int parkourbot_reset_stance_slip_neg_sticks_n_in(void);
+casadi_int parkourbot_reset_stance_slip_neg_sticks_n_out(void);
+casadi_real parkourbot_reset_stance_slip_neg_sticks_default_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_neg_sticks_name_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_neg_sticks_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_neg_sticks_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_neg_sticks_sparsity_out(casadi_int i);
+int parkourbot_reset_stance_slip_neg_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_stance_slip_neg_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_stance_slip_neg_sticks_SZ_ARG 2
+#define parkourbot_reset_stance_slip_neg_sticks_SZ_RES 1
+#define parkourbot_reset_stance_slip_neg_sticks_SZ_IW 0
+#define parkourbot_reset_stance_slip_neg_sticks_SZ_W 0
+int parkourbot_reset_stance_slip_neg_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_stance_slip_neg_sticks_jac_alloc_mem(void);
+int parkourbot_reset_stance_slip_neg_sticks_jac_init_mem(int mem);
+void parkourbot_reset_stance_slip_neg_sticks_jac_free_mem(int mem);
+int parkourbot_reset_stance_slip_neg_sticks_jac_checkout(void);
+void parkourbot_reset_stance_slip_neg_sticks_jac_release(int mem);
+void parkourbot_reset_stance_slip_neg_sticks_jac_incref(void);
+void parkourbot_reset_stance_slip_neg_sticks_jac_decref(void);
+casadi_int parkourbot_reset_stance_slip_neg_sticks_jac_n_in(void);
+casadi_int parkourbot_reset_stance_slip_neg_sticks_jac_n_out(void);
+casadi_real parkourbot_reset_stance_slip_neg_sticks_jac_default_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_neg_sticks_jac_name_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_neg_sticks_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_neg_sticks_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_neg_sticks_jac_sparsity_out(casadi_int i);
+int parkourbot_reset_stance_slip_neg_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_stance_slip_neg_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_stance_slip_neg_sticks_jac_SZ_ARG 2
+#define parkourbot_reset_stance_slip_neg_sticks_jac_SZ_RES 1
+#define parkourbot_reset_stance_slip_neg_sticks_jac_SZ_IW 0
+#define parkourbot_reset_stance_slip_neg_sticks_jac_SZ_W 0
+int parkourbot_reset_stance_slip_pos_begins(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_stance_slip_pos_begins_alloc_mem(void);
+int parkourbot_reset_stance_slip_pos_begins_init_mem(int mem);
+void parkourbot_reset_stance_slip_pos_begins_free_mem(int mem);
+int parkourbot_reset_stance_slip_pos_begins_checkout(void);
+void parkourbot_reset_stance_slip_pos_begins_release(int mem);
+void parkourbot_reset_stance_slip_pos_begins_incref(void);
+void parkourbot_reset_stance_slip_pos_begins_decref(void);
+casadi_int parkourbot_reset_stance_slip_pos_begins_n_in(void);
+casadi_int parkourbot_reset_stance_slip_pos_begins_n_out(void);
+casadi_real parkourbot_reset_stance_slip_pos_begins_default_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_pos_begins_name_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_pos_begins_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_pos_begins_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_pos_begins_sparsity_out(casadi_int i);
+int parkourbot_reset_stance_slip_pos_begins_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_stance_slip_pos_begins_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_stance_slip_pos_begins_SZ_ARG 2
+#define parkourbot_reset_stance_slip_pos_begins_SZ_RES 1
+#define parkourbot_reset_stance_slip_pos_begins_SZ_IW 0
+#define parkourbot_reset_stance_slip_pos_begins_SZ_W 0
+int parkourbot_reset_stance_slip_pos_begins_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_stance_slip_pos_begins_jac_alloc_mem(void);
+int parkourbot_reset_stance_slip_pos_begins_jac_init_mem(int mem);
+void parkourbot_reset_stance_slip_pos_begins_jac_free_mem(int mem);
+int parkourbot_reset_stance_slip_pos_begins_jac_checkout(void);
+void parkourbot_reset_stance_slip_pos_begins_jac_release(int mem);
+void parkourbot_reset_stance_slip_pos_begins_jac_incref(void);
+void parkourbot_reset_stance_slip_pos_begins_jac_decref(void);
+casadi_int parkourbot_reset_stance_slip_pos_begins_jac_n_in(void);
+casadi_int parkourbot_reset_stance_slip_pos_begins_jac_n_out(void);
+casadi_real parkourbot_reset_stance_slip_pos_begins_jac_default_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_pos_begins_jac_name_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_pos_begins_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_pos_begins_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_pos_begins_jac_sparsity_out(casadi_int i);
+int parkourbot_reset_stance_slip_pos_begins_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_stance_slip_pos_begins_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_stance_slip_pos_begins_jac_SZ_ARG 2
+#define parkourbot_reset_stance_slip_pos_begins_jac_SZ_RES 1
+#define parkourbot_reset_stance_slip_pos_begins_jac_SZ_IW 0
+#define parkourbot_reset_stance_slip_pos_begins_jac_SZ_W 0
+int parkourbot_reset_stance_slip_pos_reverses(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_stance_slip_pos_reverses_alloc_mem(void);
+int parkourbot_reset_stance_slip_pos_reverses_init_mem(int mem);
+void parkourbot_reset_stance_slip_pos_reverses_free_mem(int mem);
+int parkourbot_reset_stance_slip_pos_reverses_checkout(void);
+void parkourbot_reset_stance_slip_pos_reverses_release(int mem);
+void parkourbot_reset_stance_slip_pos_reverses_incref(void);
+void parkourbot_reset_stance_slip_pos_reverses_decref(void);
+casadi_int parkourbot_reset_stance_slip_pos_reverses_n_in(void);
+casadi_int parkourbot_reset_stance_slip_pos_reverses_n_out(void);
+casadi_real parkourbot_reset_stance_slip_pos_reverses_default_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_pos_reverses_name_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_pos_reverses_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_pos_reverses_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_pos_reverses_sparsity_out(casadi_int i);
+int parkourbot_reset_stance_slip_pos_reverses_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_stance_slip_pos_reverses_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_stance_slip_pos_reverses_SZ_ARG 2
+#define parkourbot_reset_stance_slip_pos_reverses_SZ_RES 1
+#define parkourbot_reset_stance_slip_pos_reverses_SZ_IW 0
+#define parkourbot_reset_stance_slip_pos_reverses_SZ_W 0
+int parkourbot_reset_stance_slip_pos_reverses_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_stance_slip_pos_reverses_jac_alloc_mem(void);
+int parkourbot_reset_stance_slip_pos_reverses_jac_init_mem(int mem);
+void parkourbot_reset_stance_slip_pos_reverses_jac_free_mem(int mem);
+int parkourbot_reset_stance_slip_pos_reverses_jac_checkout(void);
+void parkourbot_reset_stance_slip_pos_reverses_jac_release(int mem);
+void parkourbot_reset_stance_slip_pos_reverses_jac_incref(void);
+void parkourbot_reset_stance_slip_pos_reverses_jac_decref(void);
+casadi_int parkourbot_reset_stance_slip_pos_reverses_jac_n_in(void);
+casadi_int parkourbot_reset_stance_slip_pos_reverses_jac_n_out(void);
+casadi_real parkourbot_reset_stance_slip_pos_reverses_jac_default_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_pos_reverses_jac_name_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_pos_reverses_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_pos_reverses_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_pos_reverses_jac_sparsity_out(casadi_int i);
+int parkourbot_reset_stance_slip_pos_reverses_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_stance_slip_pos_reverses_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_stance_slip_pos_reverses_jac_SZ_ARG 2
+#define parkourbot_reset_stance_slip_pos_reverses_jac_SZ_RES 1
+#define parkourbot_reset_stance_slip_pos_reverses_jac_SZ_IW 0
+#define parkourbot_reset_stance_slip_pos_reverses_jac_SZ_W 0
+int parkourbot_reset_stance_slip_pos_sticks(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_stance_slip_pos_sticks_alloc_mem(void);
+int parkourbot_reset_stance_slip_pos_sticks_init_mem(int mem);
+void parkourbot_reset_stance_slip_pos_sticks_free_mem(int mem);
+int parkourbot_reset_stance_slip_pos_sticks_checkout(void);
+void parkourbot_reset_stance_slip_pos_sticks_release(int mem);
+void parkourbot_reset_stance_slip_pos_sticks_incref(void);
+void parkourbot_reset_stance_slip_pos_sticks_decref(void);
+casadi_int parkourbot_reset_stance_slip_pos_sticks_n_in(void);
+casadi_int parkourbot_reset_stance_slip_pos_sticks_n_out(void);
+casadi_real parkourbot_reset_stance_slip_pos_sticks_default_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_pos_sticks_name_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_pos_sticks_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_pos_sticks_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_pos_sticks_sparsity_out(casadi_int i);
+int parkourbot_reset_stance_slip_pos_sticks_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_stance_slip_pos_sticks_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_stance_slip_pos_sticks_SZ_ARG 2
+#define parkourbot_reset_stance_slip_pos_sticks_SZ_RES 1
+#define parkourbot_reset_stance_slip_pos_sticks_SZ_IW 0
+#define parkourbot_reset_stance_slip_pos_sticks_SZ_W 0
+int parkourbot_reset_stance_slip_pos_sticks_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_reset_stance_slip_pos_sticks_jac_alloc_mem(void);
+int parkourbot_reset_stance_slip_pos_sticks_jac_init_mem(int mem);
+void parkourbot_reset_stance_slip_pos_sticks_jac_free_mem(int mem);
+int parkourbot_reset_stance_slip_pos_sticks_jac_checkout(void);
+void parkourbot_reset_stance_slip_pos_sticks_jac_release(int mem);
+void parkourbot_reset_stance_slip_pos_sticks_jac_incref(void);
+void parkourbot_reset_stance_slip_pos_sticks_jac_decref(void);
+casadi_int parkourbot_reset_stance_slip_pos_sticks_jac_n_in(void);
+casadi_int parkourbot_reset_stance_slip_pos_sticks_jac_n_out(void);
+casadi_real parkourbot_reset_stance_slip_pos_sticks_jac_default_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_pos_sticks_jac_name_in(casadi_int i);
+const char* parkourbot_reset_stance_slip_pos_sticks_jac_name_out(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_pos_sticks_jac_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_reset_stance_slip_pos_sticks_jac_sparsity_out(casadi_int i);
+int parkourbot_reset_stance_slip_pos_sticks_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_reset_stance_slip_pos_sticks_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_reset_stance_slip_pos_sticks_jac_SZ_ARG 2
+#define parkourbot_reset_stance_slip_pos_sticks_jac_SZ_RES 1
+#define parkourbot_reset_stance_slip_pos_sticks_jac_SZ_IW 0
+#define parkourbot_reset_stance_slip_pos_sticks_jac_SZ_W 0
 int parkourbot_reset_touchdown(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_reset_touchdown_alloc_mem(void);
 int parkourbot_reset_touchdown_init_mem(int mem);
@@ -1067,6 +2621,510 @@ int parkourbot_stance_rhs_nd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define parkourbot_stance_rhs_nd_SZ_RES 2
 #define parkourbot_stance_rhs_nd_SZ_IW 0
 #define parkourbot_stance_rhs_nd_SZ_W 0
+int parkourbot_stance_slip_neg_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_neg_base_alloc_mem(void);
+int parkourbot_stance_slip_neg_base_init_mem(int mem);
+void parkourbot_stance_slip_neg_base_free_mem(int mem);
+int parkourbot_stance_slip_neg_base_checkout(void);
+void parkourbot_stance_slip_neg_base_release(int mem);
+void parkourbot_stance_slip_neg_base_incref(void);
+void parkourbot_stance_slip_neg_base_decref(void);
+casadi_int parkourbot_stance_slip_neg_base_n_in(void);
+casadi_int parkourbot_stance_slip_neg_base_n_out(void);
+casadi_real parkourbot_stance_slip_neg_base_default_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_base_name_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_base_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_base_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_base_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_neg_base_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_neg_base_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_neg_base_SZ_ARG 2
+#define parkourbot_stance_slip_neg_base_SZ_RES 1
+#define parkourbot_stance_slip_neg_base_SZ_IW 0
+#define parkourbot_stance_slip_neg_base_SZ_W 0
+int parkourbot_stance_slip_neg_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_neg_bias_alloc_mem(void);
+int parkourbot_stance_slip_neg_bias_init_mem(int mem);
+void parkourbot_stance_slip_neg_bias_free_mem(int mem);
+int parkourbot_stance_slip_neg_bias_checkout(void);
+void parkourbot_stance_slip_neg_bias_release(int mem);
+void parkourbot_stance_slip_neg_bias_incref(void);
+void parkourbot_stance_slip_neg_bias_decref(void);
+casadi_int parkourbot_stance_slip_neg_bias_n_in(void);
+casadi_int parkourbot_stance_slip_neg_bias_n_out(void);
+casadi_real parkourbot_stance_slip_neg_bias_default_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_bias_name_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_bias_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_bias_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_bias_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_neg_bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_neg_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_neg_bias_SZ_ARG 2
+#define parkourbot_stance_slip_neg_bias_SZ_RES 1
+#define parkourbot_stance_slip_neg_bias_SZ_IW 0
+#define parkourbot_stance_slip_neg_bias_SZ_W 0
+int parkourbot_stance_slip_neg_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_neg_contact_force_alloc_mem(void);
+int parkourbot_stance_slip_neg_contact_force_init_mem(int mem);
+void parkourbot_stance_slip_neg_contact_force_free_mem(int mem);
+int parkourbot_stance_slip_neg_contact_force_checkout(void);
+void parkourbot_stance_slip_neg_contact_force_release(int mem);
+void parkourbot_stance_slip_neg_contact_force_incref(void);
+void parkourbot_stance_slip_neg_contact_force_decref(void);
+casadi_int parkourbot_stance_slip_neg_contact_force_n_in(void);
+casadi_int parkourbot_stance_slip_neg_contact_force_n_out(void);
+casadi_real parkourbot_stance_slip_neg_contact_force_default_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_contact_force_name_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_contact_force_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_contact_force_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_contact_force_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_neg_contact_force_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_neg_contact_force_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_neg_contact_force_SZ_ARG 2
+#define parkourbot_stance_slip_neg_contact_force_SZ_RES 2
+#define parkourbot_stance_slip_neg_contact_force_SZ_IW 0
+#define parkourbot_stance_slip_neg_contact_force_SZ_W 0
+int parkourbot_stance_slip_neg_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_neg_drawing_alloc_mem(void);
+int parkourbot_stance_slip_neg_drawing_init_mem(int mem);
+void parkourbot_stance_slip_neg_drawing_free_mem(int mem);
+int parkourbot_stance_slip_neg_drawing_checkout(void);
+void parkourbot_stance_slip_neg_drawing_release(int mem);
+void parkourbot_stance_slip_neg_drawing_incref(void);
+void parkourbot_stance_slip_neg_drawing_decref(void);
+casadi_int parkourbot_stance_slip_neg_drawing_n_in(void);
+casadi_int parkourbot_stance_slip_neg_drawing_n_out(void);
+casadi_real parkourbot_stance_slip_neg_drawing_default_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_drawing_name_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_drawing_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_drawing_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_drawing_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_neg_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_neg_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_neg_drawing_SZ_ARG 2
+#define parkourbot_stance_slip_neg_drawing_SZ_RES 1
+#define parkourbot_stance_slip_neg_drawing_SZ_IW 0
+#define parkourbot_stance_slip_neg_drawing_SZ_W 0
+int parkourbot_stance_slip_neg_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_neg_energy_alloc_mem(void);
+int parkourbot_stance_slip_neg_energy_init_mem(int mem);
+void parkourbot_stance_slip_neg_energy_free_mem(int mem);
+int parkourbot_stance_slip_neg_energy_checkout(void);
+void parkourbot_stance_slip_neg_energy_release(int mem);
+void parkourbot_stance_slip_neg_energy_incref(void);
+void parkourbot_stance_slip_neg_energy_decref(void);
+casadi_int parkourbot_stance_slip_neg_energy_n_in(void);
+casadi_int parkourbot_stance_slip_neg_energy_n_out(void);
+casadi_real parkourbot_stance_slip_neg_energy_default_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_energy_name_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_energy_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_energy_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_energy_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_neg_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_neg_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_neg_energy_SZ_ARG 2
+#define parkourbot_stance_slip_neg_energy_SZ_RES 1
+#define parkourbot_stance_slip_neg_energy_SZ_IW 0
+#define parkourbot_stance_slip_neg_energy_SZ_W 0
+int parkourbot_stance_slip_neg_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_neg_kinematics_alloc_mem(void);
+int parkourbot_stance_slip_neg_kinematics_init_mem(int mem);
+void parkourbot_stance_slip_neg_kinematics_free_mem(int mem);
+int parkourbot_stance_slip_neg_kinematics_checkout(void);
+void parkourbot_stance_slip_neg_kinematics_release(int mem);
+void parkourbot_stance_slip_neg_kinematics_incref(void);
+void parkourbot_stance_slip_neg_kinematics_decref(void);
+casadi_int parkourbot_stance_slip_neg_kinematics_n_in(void);
+casadi_int parkourbot_stance_slip_neg_kinematics_n_out(void);
+casadi_real parkourbot_stance_slip_neg_kinematics_default_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_kinematics_name_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_kinematics_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_kinematics_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_kinematics_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_neg_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_neg_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_neg_kinematics_SZ_ARG 2
+#define parkourbot_stance_slip_neg_kinematics_SZ_RES 1
+#define parkourbot_stance_slip_neg_kinematics_SZ_IW 0
+#define parkourbot_stance_slip_neg_kinematics_SZ_W 0
+int parkourbot_stance_slip_neg_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_neg_mass_matrix_alloc_mem(void);
+int parkourbot_stance_slip_neg_mass_matrix_init_mem(int mem);
+void parkourbot_stance_slip_neg_mass_matrix_free_mem(int mem);
+int parkourbot_stance_slip_neg_mass_matrix_checkout(void);
+void parkourbot_stance_slip_neg_mass_matrix_release(int mem);
+void parkourbot_stance_slip_neg_mass_matrix_incref(void);
+void parkourbot_stance_slip_neg_mass_matrix_decref(void);
+casadi_int parkourbot_stance_slip_neg_mass_matrix_n_in(void);
+casadi_int parkourbot_stance_slip_neg_mass_matrix_n_out(void);
+casadi_real parkourbot_stance_slip_neg_mass_matrix_default_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_mass_matrix_name_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_mass_matrix_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_mass_matrix_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_mass_matrix_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_neg_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_neg_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_neg_mass_matrix_SZ_ARG 2
+#define parkourbot_stance_slip_neg_mass_matrix_SZ_RES 1
+#define parkourbot_stance_slip_neg_mass_matrix_SZ_IW 0
+#define parkourbot_stance_slip_neg_mass_matrix_SZ_W 0
+int parkourbot_stance_slip_neg_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_neg_max_duration_alloc_mem(void);
+int parkourbot_stance_slip_neg_max_duration_init_mem(int mem);
+void parkourbot_stance_slip_neg_max_duration_free_mem(int mem);
+int parkourbot_stance_slip_neg_max_duration_checkout(void);
+void parkourbot_stance_slip_neg_max_duration_release(int mem);
+void parkourbot_stance_slip_neg_max_duration_incref(void);
+void parkourbot_stance_slip_neg_max_duration_decref(void);
+casadi_int parkourbot_stance_slip_neg_max_duration_n_in(void);
+casadi_int parkourbot_stance_slip_neg_max_duration_n_out(void);
+casadi_real parkourbot_stance_slip_neg_max_duration_default_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_max_duration_name_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_max_duration_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_max_duration_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_max_duration_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_neg_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_neg_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_neg_max_duration_SZ_ARG 1
+#define parkourbot_stance_slip_neg_max_duration_SZ_RES 1
+#define parkourbot_stance_slip_neg_max_duration_SZ_IW 0
+#define parkourbot_stance_slip_neg_max_duration_SZ_W 0
+int parkourbot_stance_slip_neg_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_neg_rhs_alloc_mem(void);
+int parkourbot_stance_slip_neg_rhs_init_mem(int mem);
+void parkourbot_stance_slip_neg_rhs_free_mem(int mem);
+int parkourbot_stance_slip_neg_rhs_checkout(void);
+void parkourbot_stance_slip_neg_rhs_release(int mem);
+void parkourbot_stance_slip_neg_rhs_incref(void);
+void parkourbot_stance_slip_neg_rhs_decref(void);
+casadi_int parkourbot_stance_slip_neg_rhs_n_in(void);
+casadi_int parkourbot_stance_slip_neg_rhs_n_out(void);
+casadi_real parkourbot_stance_slip_neg_rhs_default_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_rhs_name_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_rhs_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_rhs_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_rhs_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_neg_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_neg_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_neg_rhs_SZ_ARG 2
+#define parkourbot_stance_slip_neg_rhs_SZ_RES 1
+#define parkourbot_stance_slip_neg_rhs_SZ_IW 0
+#define parkourbot_stance_slip_neg_rhs_SZ_W 0
+int parkourbot_stance_slip_neg_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_neg_rhs_nd_alloc_mem(void);
+int parkourbot_stance_slip_neg_rhs_nd_init_mem(int mem);
+void parkourbot_stance_slip_neg_rhs_nd_free_mem(int mem);
+int parkourbot_stance_slip_neg_rhs_nd_checkout(void);
+void parkourbot_stance_slip_neg_rhs_nd_release(int mem);
+void parkourbot_stance_slip_neg_rhs_nd_incref(void);
+void parkourbot_stance_slip_neg_rhs_nd_decref(void);
+casadi_int parkourbot_stance_slip_neg_rhs_nd_n_in(void);
+casadi_int parkourbot_stance_slip_neg_rhs_nd_n_out(void);
+casadi_real parkourbot_stance_slip_neg_rhs_nd_default_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_rhs_nd_name_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_rhs_nd_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_rhs_nd_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_rhs_nd_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_neg_rhs_nd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_neg_rhs_nd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_neg_rhs_nd_SZ_ARG 2
+#define parkourbot_stance_slip_neg_rhs_nd_SZ_RES 2
+#define parkourbot_stance_slip_neg_rhs_nd_SZ_IW 0
+#define parkourbot_stance_slip_neg_rhs_nd_SZ_W 0
+int parkourbot_stance_slip_neg_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_neg_state_scale_alloc_mem(void);
+int parkourbot_stance_slip_neg_state_scale_init_mem(int mem);
+void parkourbot_stance_slip_neg_state_scale_free_mem(int mem);
+int parkourbot_stance_slip_neg_state_scale_checkout(void);
+void parkourbot_stance_slip_neg_state_scale_release(int mem);
+void parkourbot_stance_slip_neg_state_scale_incref(void);
+void parkourbot_stance_slip_neg_state_scale_decref(void);
+casadi_int parkourbot_stance_slip_neg_state_scale_n_in(void);
+casadi_int parkourbot_stance_slip_neg_state_scale_n_out(void);
+casadi_real parkourbot_stance_slip_neg_state_scale_default_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_state_scale_name_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_state_scale_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_state_scale_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_state_scale_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_neg_state_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_neg_state_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_neg_state_scale_SZ_ARG 1
+#define parkourbot_stance_slip_neg_state_scale_SZ_RES 1
+#define parkourbot_stance_slip_neg_state_scale_SZ_IW 0
+#define parkourbot_stance_slip_neg_state_scale_SZ_W 0
+int parkourbot_stance_slip_neg_time_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_neg_time_scale_alloc_mem(void);
+int parkourbot_stance_slip_neg_time_scale_init_mem(int mem);
+void parkourbot_stance_slip_neg_time_scale_free_mem(int mem);
+int parkourbot_stance_slip_neg_time_scale_checkout(void);
+void parkourbot_stance_slip_neg_time_scale_release(int mem);
+void parkourbot_stance_slip_neg_time_scale_incref(void);
+void parkourbot_stance_slip_neg_time_scale_decref(void);
+casadi_int parkourbot_stance_slip_neg_time_scale_n_in(void);
+casadi_int parkourbot_stance_slip_neg_time_scale_n_out(void);
+casadi_real parkourbot_stance_slip_neg_time_scale_default_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_time_scale_name_in(casadi_int i);
+const char* parkourbot_stance_slip_neg_time_scale_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_time_scale_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_neg_time_scale_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_neg_time_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_neg_time_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_neg_time_scale_SZ_ARG 1
+#define parkourbot_stance_slip_neg_time_scale_SZ_RES 1
+#define parkourbot_stance_slip_neg_time_scale_SZ_IW 0
+#define parkourbot_stance_slip_neg_time_scale_SZ_W 0
+int parkourbot_stance_slip_pos_base(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_pos_base_alloc_mem(void);
+int parkourbot_stance_slip_pos_base_init_mem(int mem);
+void parkourbot_stance_slip_pos_base_free_mem(int mem);
+int parkourbot_stance_slip_pos_base_checkout(void);
+void parkourbot_stance_slip_pos_base_release(int mem);
+void parkourbot_stance_slip_pos_base_incref(void);
+void parkourbot_stance_slip_pos_base_decref(void);
+casadi_int parkourbot_stance_slip_pos_base_n_in(void);
+casadi_int parkourbot_stance_slip_pos_base_n_out(void);
+casadi_real parkourbot_stance_slip_pos_base_default_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_base_name_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_base_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_base_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_base_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_pos_base_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_pos_base_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_pos_base_SZ_ARG 2
+#define parkourbot_stance_slip_pos_base_SZ_RES 1
+#define parkourbot_stance_slip_pos_base_SZ_IW 0
+#define parkourbot_stance_slip_pos_base_SZ_W 0
+int parkourbot_stance_slip_pos_bias(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_pos_bias_alloc_mem(void);
+int parkourbot_stance_slip_pos_bias_init_mem(int mem);
+void parkourbot_stance_slip_pos_bias_free_mem(int mem);
+int parkourbot_stance_slip_pos_bias_checkout(void);
+void parkourbot_stance_slip_pos_bias_release(int mem);
+void parkourbot_stance_slip_pos_bias_incref(void);
+void parkourbot_stance_slip_pos_bias_decref(void);
+casadi_int parkourbot_stance_slip_pos_bias_n_in(void);
+casadi_int parkourbot_stance_slip_pos_bias_n_out(void);
+casadi_real parkourbot_stance_slip_pos_bias_default_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_bias_name_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_bias_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_bias_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_bias_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_pos_bias_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_pos_bias_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_pos_bias_SZ_ARG 2
+#define parkourbot_stance_slip_pos_bias_SZ_RES 1
+#define parkourbot_stance_slip_pos_bias_SZ_IW 0
+#define parkourbot_stance_slip_pos_bias_SZ_W 0
+int parkourbot_stance_slip_pos_contact_force(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_pos_contact_force_alloc_mem(void);
+int parkourbot_stance_slip_pos_contact_force_init_mem(int mem);
+void parkourbot_stance_slip_pos_contact_force_free_mem(int mem);
+int parkourbot_stance_slip_pos_contact_force_checkout(void);
+void parkourbot_stance_slip_pos_contact_force_release(int mem);
+void parkourbot_stance_slip_pos_contact_force_incref(void);
+void parkourbot_stance_slip_pos_contact_force_decref(void);
+casadi_int parkourbot_stance_slip_pos_contact_force_n_in(void);
+casadi_int parkourbot_stance_slip_pos_contact_force_n_out(void);
+casadi_real parkourbot_stance_slip_pos_contact_force_default_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_contact_force_name_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_contact_force_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_contact_force_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_contact_force_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_pos_contact_force_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_pos_contact_force_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_pos_contact_force_SZ_ARG 2
+#define parkourbot_stance_slip_pos_contact_force_SZ_RES 2
+#define parkourbot_stance_slip_pos_contact_force_SZ_IW 0
+#define parkourbot_stance_slip_pos_contact_force_SZ_W 0
+int parkourbot_stance_slip_pos_drawing(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_pos_drawing_alloc_mem(void);
+int parkourbot_stance_slip_pos_drawing_init_mem(int mem);
+void parkourbot_stance_slip_pos_drawing_free_mem(int mem);
+int parkourbot_stance_slip_pos_drawing_checkout(void);
+void parkourbot_stance_slip_pos_drawing_release(int mem);
+void parkourbot_stance_slip_pos_drawing_incref(void);
+void parkourbot_stance_slip_pos_drawing_decref(void);
+casadi_int parkourbot_stance_slip_pos_drawing_n_in(void);
+casadi_int parkourbot_stance_slip_pos_drawing_n_out(void);
+casadi_real parkourbot_stance_slip_pos_drawing_default_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_drawing_name_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_drawing_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_drawing_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_drawing_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_pos_drawing_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_pos_drawing_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_pos_drawing_SZ_ARG 2
+#define parkourbot_stance_slip_pos_drawing_SZ_RES 1
+#define parkourbot_stance_slip_pos_drawing_SZ_IW 0
+#define parkourbot_stance_slip_pos_drawing_SZ_W 0
+int parkourbot_stance_slip_pos_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_pos_energy_alloc_mem(void);
+int parkourbot_stance_slip_pos_energy_init_mem(int mem);
+void parkourbot_stance_slip_pos_energy_free_mem(int mem);
+int parkourbot_stance_slip_pos_energy_checkout(void);
+void parkourbot_stance_slip_pos_energy_release(int mem);
+void parkourbot_stance_slip_pos_energy_incref(void);
+void parkourbot_stance_slip_pos_energy_decref(void);
+casadi_int parkourbot_stance_slip_pos_energy_n_in(void);
+casadi_int parkourbot_stance_slip_pos_energy_n_out(void);
+casadi_real parkourbot_stance_slip_pos_energy_default_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_energy_name_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_energy_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_energy_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_energy_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_pos_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_pos_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_pos_energy_SZ_ARG 2
+#define parkourbot_stance_slip_pos_energy_SZ_RES 1
+#define parkourbot_stance_slip_pos_energy_SZ_IW 0
+#define parkourbot_stance_slip_pos_energy_SZ_W 0
+int parkourbot_stance_slip_pos_kinematics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_pos_kinematics_alloc_mem(void);
+int parkourbot_stance_slip_pos_kinematics_init_mem(int mem);
+void parkourbot_stance_slip_pos_kinematics_free_mem(int mem);
+int parkourbot_stance_slip_pos_kinematics_checkout(void);
+void parkourbot_stance_slip_pos_kinematics_release(int mem);
+void parkourbot_stance_slip_pos_kinematics_incref(void);
+void parkourbot_stance_slip_pos_kinematics_decref(void);
+casadi_int parkourbot_stance_slip_pos_kinematics_n_in(void);
+casadi_int parkourbot_stance_slip_pos_kinematics_n_out(void);
+casadi_real parkourbot_stance_slip_pos_kinematics_default_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_kinematics_name_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_kinematics_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_kinematics_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_kinematics_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_pos_kinematics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_pos_kinematics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_pos_kinematics_SZ_ARG 2
+#define parkourbot_stance_slip_pos_kinematics_SZ_RES 1
+#define parkourbot_stance_slip_pos_kinematics_SZ_IW 0
+#define parkourbot_stance_slip_pos_kinematics_SZ_W 0
+int parkourbot_stance_slip_pos_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_pos_mass_matrix_alloc_mem(void);
+int parkourbot_stance_slip_pos_mass_matrix_init_mem(int mem);
+void parkourbot_stance_slip_pos_mass_matrix_free_mem(int mem);
+int parkourbot_stance_slip_pos_mass_matrix_checkout(void);
+void parkourbot_stance_slip_pos_mass_matrix_release(int mem);
+void parkourbot_stance_slip_pos_mass_matrix_incref(void);
+void parkourbot_stance_slip_pos_mass_matrix_decref(void);
+casadi_int parkourbot_stance_slip_pos_mass_matrix_n_in(void);
+casadi_int parkourbot_stance_slip_pos_mass_matrix_n_out(void);
+casadi_real parkourbot_stance_slip_pos_mass_matrix_default_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_mass_matrix_name_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_mass_matrix_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_mass_matrix_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_mass_matrix_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_pos_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_pos_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_pos_mass_matrix_SZ_ARG 2
+#define parkourbot_stance_slip_pos_mass_matrix_SZ_RES 1
+#define parkourbot_stance_slip_pos_mass_matrix_SZ_IW 0
+#define parkourbot_stance_slip_pos_mass_matrix_SZ_W 0
+int parkourbot_stance_slip_pos_max_duration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_pos_max_duration_alloc_mem(void);
+int parkourbot_stance_slip_pos_max_duration_init_mem(int mem);
+void parkourbot_stance_slip_pos_max_duration_free_mem(int mem);
+int parkourbot_stance_slip_pos_max_duration_checkout(void);
+void parkourbot_stance_slip_pos_max_duration_release(int mem);
+void parkourbot_stance_slip_pos_max_duration_incref(void);
+void parkourbot_stance_slip_pos_max_duration_decref(void);
+casadi_int parkourbot_stance_slip_pos_max_duration_n_in(void);
+casadi_int parkourbot_stance_slip_pos_max_duration_n_out(void);
+casadi_real parkourbot_stance_slip_pos_max_duration_default_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_max_duration_name_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_max_duration_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_max_duration_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_max_duration_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_pos_max_duration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_pos_max_duration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_pos_max_duration_SZ_ARG 1
+#define parkourbot_stance_slip_pos_max_duration_SZ_RES 1
+#define parkourbot_stance_slip_pos_max_duration_SZ_IW 0
+#define parkourbot_stance_slip_pos_max_duration_SZ_W 0
+int parkourbot_stance_slip_pos_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_pos_rhs_alloc_mem(void);
+int parkourbot_stance_slip_pos_rhs_init_mem(int mem);
+void parkourbot_stance_slip_pos_rhs_free_mem(int mem);
+int parkourbot_stance_slip_pos_rhs_checkout(void);
+void parkourbot_stance_slip_pos_rhs_release(int mem);
+void parkourbot_stance_slip_pos_rhs_incref(void);
+void parkourbot_stance_slip_pos_rhs_decref(void);
+casadi_int parkourbot_stance_slip_pos_rhs_n_in(void);
+casadi_int parkourbot_stance_slip_pos_rhs_n_out(void);
+casadi_real parkourbot_stance_slip_pos_rhs_default_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_rhs_name_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_rhs_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_rhs_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_rhs_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_pos_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_pos_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_pos_rhs_SZ_ARG 2
+#define parkourbot_stance_slip_pos_rhs_SZ_RES 1
+#define parkourbot_stance_slip_pos_rhs_SZ_IW 0
+#define parkourbot_stance_slip_pos_rhs_SZ_W 0
+int parkourbot_stance_slip_pos_rhs_nd(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_pos_rhs_nd_alloc_mem(void);
+int parkourbot_stance_slip_pos_rhs_nd_init_mem(int mem);
+void parkourbot_stance_slip_pos_rhs_nd_free_mem(int mem);
+int parkourbot_stance_slip_pos_rhs_nd_checkout(void);
+void parkourbot_stance_slip_pos_rhs_nd_release(int mem);
+void parkourbot_stance_slip_pos_rhs_nd_incref(void);
+void parkourbot_stance_slip_pos_rhs_nd_decref(void);
+casadi_int parkourbot_stance_slip_pos_rhs_nd_n_in(void);
+casadi_int parkourbot_stance_slip_pos_rhs_nd_n_out(void);
+casadi_real parkourbot_stance_slip_pos_rhs_nd_default_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_rhs_nd_name_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_rhs_nd_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_rhs_nd_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_rhs_nd_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_pos_rhs_nd_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_pos_rhs_nd_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_pos_rhs_nd_SZ_ARG 2
+#define parkourbot_stance_slip_pos_rhs_nd_SZ_RES 2
+#define parkourbot_stance_slip_pos_rhs_nd_SZ_IW 0
+#define parkourbot_stance_slip_pos_rhs_nd_SZ_W 0
+int parkourbot_stance_slip_pos_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_pos_state_scale_alloc_mem(void);
+int parkourbot_stance_slip_pos_state_scale_init_mem(int mem);
+void parkourbot_stance_slip_pos_state_scale_free_mem(int mem);
+int parkourbot_stance_slip_pos_state_scale_checkout(void);
+void parkourbot_stance_slip_pos_state_scale_release(int mem);
+void parkourbot_stance_slip_pos_state_scale_incref(void);
+void parkourbot_stance_slip_pos_state_scale_decref(void);
+casadi_int parkourbot_stance_slip_pos_state_scale_n_in(void);
+casadi_int parkourbot_stance_slip_pos_state_scale_n_out(void);
+casadi_real parkourbot_stance_slip_pos_state_scale_default_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_state_scale_name_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_state_scale_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_state_scale_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_state_scale_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_pos_state_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_pos_state_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_pos_state_scale_SZ_ARG 1
+#define parkourbot_stance_slip_pos_state_scale_SZ_RES 1
+#define parkourbot_stance_slip_pos_state_scale_SZ_IW 0
+#define parkourbot_stance_slip_pos_state_scale_SZ_W 0
+int parkourbot_stance_slip_pos_time_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int parkourbot_stance_slip_pos_time_scale_alloc_mem(void);
+int parkourbot_stance_slip_pos_time_scale_init_mem(int mem);
+void parkourbot_stance_slip_pos_time_scale_free_mem(int mem);
+int parkourbot_stance_slip_pos_time_scale_checkout(void);
+void parkourbot_stance_slip_pos_time_scale_release(int mem);
+void parkourbot_stance_slip_pos_time_scale_incref(void);
+void parkourbot_stance_slip_pos_time_scale_decref(void);
+casadi_int parkourbot_stance_slip_pos_time_scale_n_in(void);
+casadi_int parkourbot_stance_slip_pos_time_scale_n_out(void);
+casadi_real parkourbot_stance_slip_pos_time_scale_default_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_time_scale_name_in(casadi_int i);
+const char* parkourbot_stance_slip_pos_time_scale_name_out(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_time_scale_sparsity_in(casadi_int i);
+const casadi_int* parkourbot_stance_slip_pos_time_scale_sparsity_out(casadi_int i);
+int parkourbot_stance_slip_pos_time_scale_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int parkourbot_stance_slip_pos_time_scale_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define parkourbot_stance_slip_pos_time_scale_SZ_ARG 1
+#define parkourbot_stance_slip_pos_time_scale_SZ_RES 1
+#define parkourbot_stance_slip_pos_time_scale_SZ_IW 0
+#define parkourbot_stance_slip_pos_time_scale_SZ_W 0
 int parkourbot_stance_state_scale(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int parkourbot_stance_state_scale_alloc_mem(void);
 int parkourbot_stance_state_scale_init_mem(int mem);

@@ -7,7 +7,9 @@
 #ifndef PARKOURBOT_MODEL_H
 #define PARKOURBOT_MODEL_H
 
-#define PARKOURBOT_N_PARAMS 12
+#include <math.h>   /* INFINITY: a friction coefficient's default, the no-slip pin */
+
+#define PARKOURBOT_N_PARAMS 13
 #define PARKOURBOT_P_m 0 /* kg: body mass */
 #define PARKOURBOT_P_l0 1 /* m: leg rest length */
 #define PARKOURBOT_P_d 2 /* m: wall width (distance between the walls) */
@@ -19,7 +21,8 @@
 #define PARKOURBOT_P_zeta0_hat 8 /* 1: leg length at touch-down over l0 (retraction, energy input) */
 #define PARKOURBOT_P_c_t 9 /* N*s/m: linear drag on the body's velocity across the leg (the drag reading of Eq 5.3's -c_psi_hat psi_hat'; 1.54 gives c_t_hat = 0.4770 = c/sqrt(g/l0) with Table 5.1's c = 1, which reproduces Fig 5.6) */
 #define PARKOURBOT_P_liftoff_reading 10 /* 1: stance end: 0 leg at rest length (thesis), 1 foot normal force zero (the wall never pulls), 2 axial leg force zero */
-#define PARKOURBOT_P_sweep 11 /* rad*s/m: leg sweep in flight: the touch-down angle is psi0 - sweep*y_dot (psi0 at the apex; sweep*g is the sweep rate in rad/s, Seyfarth 2003) */
+#define PARKOURBOT_P_mu_wall 11 /* 1: foot-wall Coulomb friction coefficient (inf: pinned foot) */
+#define PARKOURBOT_P_sweep 12 /* rad*s/m: leg sweep in flight: the touch-down angle is psi0 - sweep*y_dot (psi0 at the apex; sweep*g is the sweep rate in rad/s, Seyfarth 2003) */
 
 static const double parkourbot_default_params[PARKOURBOT_N_PARAMS] = {
     1.54, /* m */
@@ -33,6 +36,7 @@ static const double parkourbot_default_params[PARKOURBOT_N_PARAMS] = {
     0.93, /* zeta0_hat */
     1.54, /* c_t */
     0.0, /* liftoff_reading */
+    INFINITY, /* mu_wall */
     0.0 /* sweep */
 };
 
@@ -49,5 +53,21 @@ static const double parkourbot_default_params[PARKOURBOT_N_PARAMS] = {
 #define PARKOURBOT_STANCE_X_psi_dot 3
 #define PARKOURBOT_STANCE_X_x_foot 4
 #define PARKOURBOT_STANCE_X_y_foot 5
+
+#define PARKOURBOT_STANCE_SLIP_POS_NX 6
+#define PARKOURBOT_STANCE_SLIP_POS_X_x 0
+#define PARKOURBOT_STANCE_SLIP_POS_X_y 1
+#define PARKOURBOT_STANCE_SLIP_POS_X_x_dot 2
+#define PARKOURBOT_STANCE_SLIP_POS_X_y_dot 3
+#define PARKOURBOT_STANCE_SLIP_POS_X_x_foot 4
+#define PARKOURBOT_STANCE_SLIP_POS_X_y_foot 5
+
+#define PARKOURBOT_STANCE_SLIP_NEG_NX 6
+#define PARKOURBOT_STANCE_SLIP_NEG_X_x 0
+#define PARKOURBOT_STANCE_SLIP_NEG_X_y 1
+#define PARKOURBOT_STANCE_SLIP_NEG_X_x_dot 2
+#define PARKOURBOT_STANCE_SLIP_NEG_X_y_dot 3
+#define PARKOURBOT_STANCE_SLIP_NEG_X_x_foot 4
+#define PARKOURBOT_STANCE_SLIP_NEG_X_y_foot 5
 
 #endif
