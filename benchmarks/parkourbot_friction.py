@@ -3,11 +3,16 @@
 Per gait: its fixed point (shooting), max |multiplier|, climb per leap, over every stance of its
 period the largest |lambda_t / lambda_n| where the wall pushes (all of the stance, and the loaded
 part that `climb simulate` reports), whether the wall pulls anywhere, and for each mu whether 30
-periods run inside the friction cone (`friction=mu`: leaving it ends the run)."""
+periods run inside the friction cone (`friction=mu`: leaving it ends the run).
+
+Then (`slip_table`) the same gaits with Coulomb friction at the foot (`mu_wall`, the derived slip
+modes of modelgen.massless_slip): per mu and lift-off reading the fixed point found from the
+frictionless one (existence), its max |multiplier|, climb per leap and the modes of its stances."""
 from __future__ import annotations
 
 import numpy as np
 
+from planner.sim.contact_modes import mode_label
 from planner.sim.model import load_model
 from planner.sim.poincare import NoOrbit, Section, poincare_map
 from planner.sim.shooting import find_fixed_point
@@ -30,7 +35,7 @@ def gait(model, reading, period, controls):
     ln, lt, loaded, tan_psi = [], [], [], []
     for seg, ev in zip(res.trajectory.segments, res.trajectory.events):
         if seg.phase != "stance":
-            continue
+            continue    # mu_wall = inf here: the foot never slides
         pk = ev.p
         lam = np.array([np.array(f(x, pk)[1]).ravel() for x in seg.x])
         n, t = -lam[:, 0], np.abs(lam[:, 1])
@@ -53,8 +58,42 @@ def gait(model, reading, period, controls):
     return o, need, need_loaded, need_axial, pulls, float(-n.min()), runs
 
 
+def slip_gait(model, reading, mu, period, controls, start):
+    """The gait with the foot's Coulomb friction mu (mu_wall) from the frictionless fixed point."""
+    p = model.with_params({"liftoff_reading": reading, "mu_wall": mu})
+    o = find_fixed_point(model, "touchdown", p, period=period, controls=controls, guesses=[start])
+    res = poincare_map(model, Section(model, "touchdown"), o.points[0], p, leaps=period, controls=controls,
+                       record=True)
+    modes, stance = [], []
+    for seg, ev in zip(res.trajectory.segments, res.trajectory.events):
+        if model.desc["phases"][seg.phase]["contacts"]:
+            stance.append(mode_label(model, seg.phase))
+        elif stance:
+            modes.append(" -> ".join(stance) + " -> release")
+            stance = []
+    return o, sorted(set(modes))
+
+
+def slip_table(m, readings=((1, "normal force 0"), (0, "rest length"))):
+    print("| gait | lift-off | mu_wall | max abs multiplier | climb per leap (mm) | stance modes |")
+    print("|---|---|---|---|---|---|")
+    for name, period, controls in GAITS:
+        for reading, lab in readings:
+            p = m.with_params({"liftoff_reading": reading})
+            start = find_fixed_point(m, "touchdown", p, period=period, controls=controls).points[0]
+            for mu in MUS:
+                try:
+                    o, modes = slip_gait(m, reading, mu, period, controls, start)
+                except NoOrbit as exc:
+                    print(f"| {name} | {lab} | {mu} | no gait: {str(exc)[:120]} | | |")
+                    continue
+                print(f"| {name} | {lab} | {mu} | {o.max_abs_multiplier:.4f} | {o.climb_per_leap * 1000:+.2f} | "
+                      f"{'; '.join(modes)} |", flush=True)
+
+
 def main():
     m = load_model("parkourbot")
+    slip_table(m)
     print("| gait | lift-off | max abs multiplier | climb per leap (mm) | wall pulls (max N) | needed mu (stance) | needed mu (loaded) | foot force along the leg: max abs tan psi | "
           + " | ".join(f"mu {mu}" for mu in MUS) + " |")
     print("|" + "---|" * (8 + len(MUS)))

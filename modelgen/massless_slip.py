@@ -67,7 +67,7 @@ class LegSlip:
     def __init__(self, spec, ph, c):
         from .mechanics import derive_phase   # mechanics calls back into this module
         self.spec, self.ph, self.c = spec, ph, c
-        phase, contact = spec.phases[ph], spec.contacts[c]
+        contact = spec.contacts[c]
         if spec.prescribed or spec.clock:
             raise SpecError(f"{spec.path.name}: contacts.{c}: a massless leg with friction needs a model "
                             "without prescribed joints or clock")
