@@ -225,14 +225,14 @@ def expand_massless_slip(spec):
             reverse = [-ls.n.dot(lam_rev), -s * v_rev, -sp.Min(*sticks)]
             new_guards[f"{name}_sticks"] = Guard(
                 f"{name}_sticks", name, v, -s, ph, stop_reset, None,
-                f"the foot {c} stops sliding and the wall pushes it: it sticks", LEAVE_FIRST, sticks)
+                f"contact {c} stops sliding and the wall pushes it: it sticks", LEAVE_FIRST, sticks)
             new_guards[f"{name}_reverses"] = Guard(
                 f"{name}_reverses", name, v, -s, slip_phase_name(ph, -s), "identity", None,
-                f"the foot {c} stops sliding where sticking is not consistent: the slip reverses", LEAVE_FIRST,
+                f"contact {c} stops sliding where sticking is not consistent: the slip reverses", LEAVE_FIRST,
                 reverse)
             new_guards[f"{name}_stops_inconsistently"] = Guard(
                 f"{name}_stops_inconsistently", name, v, -s, None, None, INCONSISTENT,
-                f"the foot {c} stops sliding where neither sticking nor the reversed slip is consistent",
+                f"contact {c} stops sliding where neither sticking nor the reversed slip is consistent",
                 LEAVE_FIRST, [-sp.Min(*sticks), -sp.Min(*reverse[:2])])
         spec.guards.update(new_guards)
     return spec
