@@ -167,3 +167,37 @@ def test_infinite_friction_reproduces_the_frictionless_model(pb, tmp_path):
     assert a.max_abs_multiplier == pytest.approx(b.max_abs_multiplier, abs=1e-10)
     r = poincare_map(pb, Section(pb, "touchdown"), a.points[0], p, leaps=5, record=True)
     assert r.ok and not any("slip" in e.guard for e in r.trajectory.events)
+
+
+def test_a_slip_that_stops_sticks_inside_the_cone(pb):
+    """Gait 5.6c (period 4, per-leap touch-down controls) at mu = 0.8: one stance slides, sticks
+    again and slides the other way. Where the slip stops v_f = 0 and the force is on the cone's
+    edge; the stick that follows keeps |lambda_t| <= mu |lambda_n| with the wall pushing."""
+    deg = np.pi / 180
+    controls = [{"zeta0_hat": 0.90, "psi0": 30 * deg}, {"zeta0_hat": 0.95, "psi0": 35 * deg}]
+    p0 = pb.with_params({"liftoff_reading": 1})
+    start = find_fixed_point(pb, "touchdown", p0, period=4, controls=controls).points[0]
+    mu = 0.8
+    p = pb.with_params({"liftoff_reading": 1, "mu_wall": mu})
+    orb = find_fixed_point(pb, "touchdown", p, period=4, controls=controls, guesses=[start])
+    r = poincare_map(pb, Section(pb, "touchdown"), orb.points[0], p, leaps=4, controls=controls, record=True)
+    assert r.ok
+    segs, evs = r.trajectory.segments, r.trajectory.events
+    stops = [i for i, e in enumerate(evs) if e.guard.endswith("_sticks")]
+    assert stops, [e.guard for e in evs]
+    for i in stops:
+        e = evs[i]
+        side = 1 if "_pos_" in e.guard else -1
+        pk = e.p
+        assert np.array(pb.f(f"{e.phase}_rhs")(e.x_minus, pk)).ravel()[5] == pytest.approx(0.0, abs=1e-9)
+        lam = np.array(pb.f(f"{e.phase}_contact_force")(e.x_minus, pk)[1]).ravel()
+        assert lam[1] == pytest.approx(-side * mu * lam[0], rel=1e-9)
+        # the slip before slid along its side, the stick after stays inside the cone
+        v = [np.array(pb.f(f"{e.phase}_rhs")(x, pk)).ravel()[5] for x in segs[i].x[1:-1]]
+        assert v and all(side * vv > 0 for vv in v)
+        stick = segs[i + 1]
+        assert stick.phase == "stance" and len(stick.x) > 2
+        f = pb.f("stance_contact_force")
+        for x in stick.x[1:-1]:
+            ln, lt = np.array(f(x, pk)[1]).ravel()
+            assert ln < 0 and abs(lt) <= mu * abs(ln) * (1 + 1e-9)
