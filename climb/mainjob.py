@@ -105,27 +105,36 @@ def friction_lines() -> list:
 
 
 def parkourbot_friction_lines() -> list:
-    """The ParkourBot's default gait (Fig 5.6a) under the consistent contact model: lift-off when the
-    foot's normal force vanishes (liftoff_reading = 1, the wall never pulls) and a Coulomb cone of
-    FRICTION_MU at the foot, beside the thesis's lift-off at rest length, as lines."""
+    """The ParkourBot's default gait (Fig 5.6a) on a wall of friction FRICTION_MU: the thesis's
+    foot (pinned, lift-off at rest length) checked against the cone, and the consistent contact
+    model (Coulomb friction at the foot, mu_wall, with its slip modes; lift-off when the foot's
+    normal force vanishes, liftoff_reading = 1, so the wall never pulls), as lines."""
     from climb.planner.sim.accuracy import find_verified_fixed_point
     from climb.planner.sim.model import load_model
+    from climb.planner.sim.shooting import orbit_to_dict
     from climb.planner.sim.simulate import simulate_leaps
     m = load_model("parkourbot")
-    lines = [f"\nthe ParkourBot gait (Table 5.1, Fig 5.6a) with its foot on a wall of friction mu = {FRICTION_MU:g} "
-             "(the foot has no slip mode: leaving the cone ends the run):",
-             "  lift-off | max|mu| | climb/leap [mm] | stance [s] | needed mu (loaded stance) | 30 leaps at mu = "
-             f"{FRICTION_MU:g}"]
-    for label, reading in (("rest length (thesis)", 0), ("normal force 0 (consistent)", 1)):
-        p = m.with_params({"liftoff_reading": reading})
-        o = find_verified_fixed_point(m, "touchdown", p)
-        free, _, _ = simulate_leaps(m, "touchdown", p, 1, start=o.points[0])
-        needed = max((st["max_abs_lambda_t_over_lambda_n"] for st in free["stances"]
-                      if st.get("max_abs_lambda_t_over_lambda_n") is not None), default=float("nan"))
-        cone, _, _ = simulate_leaps(m, "touchdown", p, 30, start=o.points[0], friction=FRICTION_MU)
-        ended = ("climbs" if cone["outcome"] is None else
-                 f"{cone['outcome']} after {cone['leaps_completed']} leaps (t = {cone['t_end']:.4f} s)")
-        lines.append(f"  {label} | {o.max_abs_multiplier:.4f} | {o.climb_per_leap * 1e3:+.2f} | {o.stance_time:.4f} | {needed:.3f} | {ended}")
+    lines = [f"\nthe ParkourBot gait (Table 5.1, Fig 5.6a) with its foot on a wall of friction mu = {FRICTION_MU:g}:",
+             "  contact | stance modes | max|mu| | stable | climb/leap [mm] | stance [s] | 30 leaps"]
+    pin = m.with_params({})
+    o = find_verified_fixed_point(m, "touchdown", pin)
+    free, _, _ = simulate_leaps(m, "touchdown", pin, 1, start=o.points[0])
+    needed = max((st["max_abs_lambda_t_over_lambda_n"] for st in free["stances"]
+                  if st.get("max_abs_lambda_t_over_lambda_n") is not None), default=float("nan"))
+    cone, _, _ = simulate_leaps(m, "touchdown", pin, 30, start=o.points[0], friction=FRICTION_MU)
+    ended = ("inside the cone" if cone["outcome"] == "completed" else
+             f"{cone['outcome']} after {cone['leaps_completed']} leaps (t = {cone['t_end']:.4f} s)")
+    lines.append(f"  pinned foot, lift-off at rest length (thesis; loaded stance needs mu = {needed:.3f}) | stick -> release | "
+                 f"{o.max_abs_multiplier:.4f} | {'yes' if o.stable else 'no'} | {o.climb_per_leap * 1e3:+.2f} | "
+                 f"{o.stance_time:.4f} | {ended}")
+    p = m.with_params({"mu_wall": FRICTION_MU, "liftoff_reading": 1})
+    o = find_verified_fixed_point(m, "touchdown", p)
+    run, _, _ = simulate_leaps(m, "touchdown", p, 30, start=o.points[0])
+    modes = " -> ".join(orbit_to_dict(m, o)["contact_modes"] + ["release"])
+    ended = "climbs" if run["outcome"] == "completed" else f"{run['outcome']} after {run['leaps_completed']} leaps"
+    lines.append(f"  Coulomb, mu_wall = {FRICTION_MU:g}, lift-off at zero normal force | {modes} | "
+                 f"{o.max_abs_multiplier:.4f} | {'yes' if o.stable else 'no'} | {o.climb_per_leap * 1e3:+.2f} | "
+                 f"{o.stance_time:.4f} | {ended}")
     return lines
 
 

@@ -140,38 +140,59 @@ def test_main_job(tmp_path):
 
 def _check_main_job_parkourbot_friction(out):
     """issue 16 item 5: the main job prints what the ParkourBot's Fig 5.6a gait becomes on a wall of
-    mu = 0.8. Second method: the CasADi simulator (not the compiled engine) without a cone from the
-    printed gait; the first instant where the foot's |lambda_t / lambda_n| exceeds 0.8 or the wall
-    pulls, found on its recorded stance, is the printed time the run left the cone."""
+    mu = 0.8. The pinned foot: the CasADi simulator (not the compiled engine) without a cone from
+    the thesis's gait; the first instant where the foot's |lambda_t / lambda_n| exceeds 0.8 or the
+    wall pulls, found on its recorded stance, is the printed time the run left the cone. The
+    Coulomb foot: forward iteration of the CasADi map (no shooting, no compiled engine) contracts
+    at the printed max |multiplier| to a gait that climbs what the row says with its stance modes."""
     from conftest import model
     from climb.planner.sim.accuracy import find_verified_fixed_point
+    from climb.planner.sim.contact_modes import stance_modes
     from climb.planner.sim.poincare import Section, poincare_map
     m = model("parkourbot")
+    sec = Section(m, "touchdown")
     rows = {}
     for ln in out.splitlines():
         cells = [c.strip() for c in ln.split("|")]
-        if cells[0].startswith(("rest length (thesis)", "normal force 0 (consistent)")):
-            rows[cells[0]] = cells
-    assert len(rows) == 2, out
-    for label, reading in (("rest length (thesis)", 0), ("normal force 0 (consistent)", 1)):
-        cells = rows[label]
-        when = re.fullmatch(r"left_friction_cone after 0 leaps \(t = ([0-9.]+) s\)", cells[5])
-        assert when, cells
-        p = m.with_params({"liftoff_reading": reading})
-        o = find_verified_fixed_point(m, "touchdown", p)
-        assert abs(o.max_abs_multiplier - float(cells[1])) < 5e-5
-        r = poincare_map(m, Section(m, "touchdown"), o.points[0], p, leaps=1, record=True, engine="casadi")
-        seg = next(s for s in r.trajectory.segments if m.desc["phases"][s.phase]["contacts"])
-        force = m.functions[f"{seg.phase}_contact_force"]
-        ts, xs = np.array(seg.t), np.array(seg.x)
-        lam = np.array([np.array(force(x, p)[1]).ravel()[:2] for x in xs])
-        outside = (lam[:, 0] >= 0) | (np.abs(lam[:, 1]) > 0.8 * -lam[:, 0])
-        k = int(np.argmax(outside))
-        assert outside[k] and k > 0
-        # the recorded samples bracket the exit: the printed time lies between them
-        assert ts[k - 1] - 1e-6 <= float(when.group(1)) <= ts[k] + 1e-6, (ts[k - 1], ts[k], cells)
-        # the stance ends after the exit (the cone is left before lift-off, in the first stance)
-        assert float(when.group(1)) < ts[-1]
+        if cells[0].startswith(("pinned foot", "Coulomb, mu_wall = 0.8, lift-off")):
+            rows[cells[0].split(" (")[0].split(",")[0]] = cells
+    assert set(rows) == {"pinned foot", "Coulomb"}, out
+    pin = rows["pinned foot"]
+    when = re.fullmatch(r"left_friction_cone after 0 leaps \(t = ([0-9.]+) s\)", pin[6])
+    assert when and pin[1] == "stick -> release", pin
+    p = m.with_params({})
+    o = find_verified_fixed_point(m, "touchdown", p)
+    assert abs(o.max_abs_multiplier - float(pin[2])) < 5e-5
+    r = poincare_map(m, sec, o.points[0], p, leaps=1, record=True, engine="casadi")
+    seg = next(s for s in r.trajectory.segments if m.desc["phases"][s.phase]["contacts"])
+    force = m.functions[f"{seg.phase}_contact_force"]
+    ts, xs = np.array(seg.t), np.array(seg.x)
+    lam = np.array([np.array(force(x, p)[1]).ravel()[:2] for x in xs])
+    outside = (lam[:, 0] >= 0) | (np.abs(lam[:, 1]) > 0.8 * -lam[:, 0])
+    k = int(np.argmax(outside))
+    assert outside[k] and k > 0
+    # the recorded samples bracket the exit: the printed time lies between them, before lift-off
+    assert ts[k - 1] - 1e-6 <= float(when.group(1)) <= ts[k] + 1e-6 < ts[-1], (ts[k - 1], ts[k], pin)
+    slip = rows["Coulomb"]
+    assert slip[3] == "yes" and slip[6] == "climbs"
+    p = m.with_params({"mu_wall": 0.8, "liftoff_reading": 1})
+    x, pts = np.array(o.points[0]), []
+    for _k in range(260):
+        r = poincare_map(m, sec, x, p, leaps=1, engine="casadi")
+        assert r.ok, r.message
+        x = r.s
+        pts.append(x)
+    # the distance to the attractor along the iterates (a complex pair: it turns as it contracts)
+    d = np.array([np.linalg.norm(sec.diff(q, pts[-1])) for q in pts[:200]])
+    rate = np.exp(np.polyfit(np.arange(10, 200), np.log(d[10:]), 1)[0])
+    assert abs(rate - float(slip[2])) < 3e-3, (rate, slip)
+    rr = poincare_map(m, sec, pts[-1], p, leaps=2, record=True, engine="casadi")
+    # the body's height at the end of each flight (the touch-downs), a leap apart
+    yi = m.desc["phases"]["flight"]["state"].index("y")
+    y = [seg.x[-1][yi] for seg in rr.trajectory.segments if seg.phase == "flight"]
+    assert len(y) == 2 and abs((y[1] - y[0]) * 1e3 - float(slip[4])) < 0.01, (y, slip)
+    leap = stance_modes(m, rr.trajectory, sec)[-1]
+    assert " -> ".join(leap["modes"] + ["release"]) == slip[1]
 
 
 def _check_main_job_friction(out):
