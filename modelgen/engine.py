@@ -251,8 +251,9 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
                       "state": sd["state"]})
     nx_max = max(p["nx"] for p in ph_ctx)
     # what the real-time stepper calls: a real-time-only build sizes its call buffers by these
-    rt_names = {f"{name}_e_{ph}_{k}" for ph in phases for k in ("pre", "f", "fg", "guards")}
+    rt_names = {f"{name}_e_{ph}_{k}" for ph in phases for k in ("pre", "f", "fg", "guards", "enabled", "rates", "times")}
     rt_names |= {f"{name}_e_reset_{g}" for g in guards}
+    rt_names |= {f"{name}_e_guard_{g}_jac" for g in guards}     # starts_across's test of a guard at rest
     rt_fns = [f for f in fns if f.name() in rt_names]
     return {
         "name": name, "NAME": name.upper(), "version": ENGINE_VERSION,

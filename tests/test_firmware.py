@@ -10,7 +10,7 @@
 * the real-time stepper through ctypes over a sweep of substeps, event budgets and control
   periods (0 to 2 events a period) against the scipy reference simulator of test_hybrid:
   events per period, the state, the time, the outcomes, the right-hand sides against the
-  README's formula 1 + 12 S + 16 m + 3.
+  README's bound 1 + 15 (S + m) + 4 (1 + m) + m and its exact count 1 + 12 n + 3 d + 4 q + e.
 Without arm-none-eabi-gcc and qemu-system-arm the target tests are skipped (the reason says how
 to install them); .ci/run installs them.
 """
@@ -42,7 +42,7 @@ DOUBLE_LIBM = {"sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "
 
 def rt_max_rhs(substeps, max_events):
     """The README's worst case of one rt_advance call, restated here."""
-    return 1 + 12 * substeps + 16 * max_events + 3
+    return 1 + 15 * (substeps + max_events) + 4 * (1 + max_events) + max_events
 
 
 def undefined_symbols(nm, objects):
@@ -168,20 +168,26 @@ def test_cmake_toolchain_builds_and_ctest_runs_qemu(export_root):
 
 
 # -- the real-time stepper through ctypes, against the scipy reference -----------------------------
+def rt_state_type(eng, header_path):
+    """ctypes' mirror of <name>_rt_state (double build), sized by the engine's header."""
+    name = eng.model.name
+    nxa = int(re.search(rf"#define {name.upper()}_NXA_MAX (\d+)", Path(header_path).read_text()).group(1))
+
+    class RtState(C.Structure):
+        _fields_ = [("phase", C.c_int), ("outcome", C.c_int), ("disarm", C.c_int), ("t", C.c_double),
+                    ("t_carry", C.c_double), ("x", C.c_double * nxa), ("p", C.c_double * len(eng.model.param_names)),
+                    ("last_guard", C.c_int), ("n_events", C.c_int), ("periods", C.c_ulonglong),
+                    ("n_dense", C.c_int), ("n_probes", C.c_int), ("phase_start", C.c_int)]
+    return RtState
+
+
 @lru_cache(maxsize=None)
 def rt_library(name):
     from climb.planner.sim.engine import load_engine
     from conftest import model
     eng = load_engine(model(name))
     assert eng is not None, "the compiled engine did not build"
-    header = (ROOT / "generated" / name / f"{name}_engine.h").read_text()
-    nxa = int(re.search(rf"#define {name.upper()}_NXA_MAX (\d+)", header).group(1))
-
-    class RtState(C.Structure):
-        _fields_ = [("phase", C.c_int), ("outcome", C.c_int), ("disarm", C.c_int), ("t", C.c_double),
-                    ("t_carry", C.c_double), ("x", C.c_double * nxa), ("p", C.c_double * len(eng.model.param_names)),
-                    ("last_guard", C.c_int), ("n_events", C.c_int), ("periods", C.c_ulonglong)]
-
+    RtState = rt_state_type(eng, ROOT / "generated" / name / f"{name}_engine.h")
     lib = eng.lib
     getattr(lib, f"{name}_rt_init").argtypes = [C.POINTER(RtState), C.c_int, C.POINTER(C.c_double),
                                                C.POINTER(C.c_double)]
@@ -210,8 +216,10 @@ def reference(name, leaps=2):
 def test_rt_advance_over_substeps_budgets_and_periods_against_scipy(name):
     """Every call of a sweep (periods of 1 ms, 10 ms, a quarter and a half of two leaps: 0 to 2
     events a period; steps from the model's accurate step h (half its shortest time scale, as
-    the golden flows) down to a third of it; max_events 0, 1, 2): at most 1 + 12 S + 16 m + 3
-    right-hand sides, exactly 1 + 12 n + 4 e for a completed call (n steps, e resets); a
+    the golden flows) down to a third of it; max_events 0, 1, 2): at most RT_MAX_RHS right-hand
+    sides, exactly 1 + 12 n + 3 d + 4 q + e for a completed call (n steps, d dense outputs, q
+    probes of a guard at rest, e resets; at most one dense output a step, every event on one or
+    found by a probe); a
     completed call is at t + dt with the reference's events of the period applied and the
     reference's state to 1e-6; a period with more events than m stops at the reference's
     (m + 1)-th event as too_many_events, never behind real time (max_events = 0 included), and
@@ -243,7 +251,9 @@ def test_rt_advance_over_substeps_budgets_and_periods_against_scipy(name):
                     if len(due) <= budget:
                         assert outcomes[rc] == "completed", (dt, S, budget, t0, outcomes[rc], due)
                         assert abs(st.t - (t0 + dt)) <= 4e-16 * (t0 + dt) and st.n_events == len(due)
-                        assert steps <= S + st.n_events and rhs == 1 + 12 * steps + 4 * st.n_events
+                        assert steps <= S + st.n_events and st.n_dense <= steps and st.n_probes <= 1 + st.n_events
+                        assert st.n_events <= st.n_dense + st.n_probes
+                        assert rhs == 1 + 12 * steps + 3 * st.n_dense + 4 * st.n_probes + st.n_events
                         seen_events.add(len(due))
                         ph, ref = state(st.t)
                         nx = len(m.desc["phases"][ph]["state"])

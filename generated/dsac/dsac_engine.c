@@ -257,32 +257,32 @@ typedef struct {
 static const phase_info PHASES[DSAC_N_PHASES] = {
     { 7, 8, 19, 1, 6, 1, 0, 3,
       dsac_e_flight_f, dsac_e_flight_fg, FULL_ONLY(dsac_e_flight_jac), dsac_e_flight_guards,
-      FULL_ONLY(dsac_e_flight_times), NULL,
-      FULL_ONLY(dsac_e_flight_mass), dsac_e_flight_pre, FULL_ONLY(dsac_e_flight_rates),
+      dsac_e_flight_times, NULL,
+      FULL_ONLY(dsac_e_flight_mass), dsac_e_flight_pre, dsac_e_flight_rates,
       { 0, 5, 10, 12, 17, 22, 23, 25, 27, 29, 31, 33, 35, 37, 40, 42, 44, 46, 48 },
       dsac_e_flight_enabled },
     { 7, 8, 13, 1, 6, 2, 2, 3,
       dsac_e_stance_f, dsac_e_stance_fg, FULL_ONLY(dsac_e_stance_jac), dsac_e_stance_guards,
-      FULL_ONLY(dsac_e_stance_times), FULL_ONLY(dsac_e_stance_contact),
-      FULL_ONLY(dsac_e_stance_mass), dsac_e_stance_pre, FULL_ONLY(dsac_e_stance_rates),
+      dsac_e_stance_times, FULL_ONLY(dsac_e_stance_contact),
+      FULL_ONLY(dsac_e_stance_mass), dsac_e_stance_pre, dsac_e_stance_rates,
       { 2, 7, 14, 19, 50, 53, 56, 57, 58, 59, 63, 64, 65 },
       dsac_e_stance_enabled },
     { 7, 8, 9, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_pos_f, dsac_e_stance_slip_pos_fg, FULL_ONLY(dsac_e_stance_slip_pos_jac), dsac_e_stance_slip_pos_guards,
-      FULL_ONLY(dsac_e_stance_slip_pos_times), FULL_ONLY(dsac_e_stance_slip_pos_contact),
-      FULL_ONLY(dsac_e_stance_slip_pos_mass), dsac_e_stance_slip_pos_pre, FULL_ONLY(dsac_e_stance_slip_pos_rates),
+      dsac_e_stance_slip_pos_times, FULL_ONLY(dsac_e_stance_slip_pos_contact),
+      FULL_ONLY(dsac_e_stance_slip_pos_mass), dsac_e_stance_slip_pos_pre, dsac_e_stance_slip_pos_rates,
       { 4, 9, 16, 21, 52, 55, 66, 67, 68 },
       dsac_e_stance_slip_pos_enabled },
     { 7, 8, 9, 1, 6, 2, 2, 3,
       dsac_e_stance_slip_neg_f, dsac_e_stance_slip_neg_fg, FULL_ONLY(dsac_e_stance_slip_neg_jac), dsac_e_stance_slip_neg_guards,
-      FULL_ONLY(dsac_e_stance_slip_neg_times), FULL_ONLY(dsac_e_stance_slip_neg_contact),
-      FULL_ONLY(dsac_e_stance_slip_neg_mass), dsac_e_stance_slip_neg_pre, FULL_ONLY(dsac_e_stance_slip_neg_rates),
+      dsac_e_stance_slip_neg_times, FULL_ONLY(dsac_e_stance_slip_neg_contact),
+      FULL_ONLY(dsac_e_stance_slip_neg_mass), dsac_e_stance_slip_neg_pre, dsac_e_stance_slip_neg_rates,
       { 3, 8, 15, 20, 51, 54, 60, 61, 62 },
       dsac_e_stance_slip_neg_enabled },
     { 7, 8, 19, 1, 6, 1, 0, 3,
       dsac_e_flight_bounced_f, dsac_e_flight_bounced_fg, FULL_ONLY(dsac_e_flight_bounced_jac), dsac_e_flight_bounced_guards,
-      FULL_ONLY(dsac_e_flight_bounced_times), NULL,
-      FULL_ONLY(dsac_e_flight_bounced_mass), dsac_e_flight_bounced_pre, FULL_ONLY(dsac_e_flight_bounced_rates),
+      dsac_e_flight_bounced_times, NULL,
+      FULL_ONLY(dsac_e_flight_bounced_mass), dsac_e_flight_bounced_pre, dsac_e_flight_bounced_rates,
       { 1, 6, 11, 13, 18, 24, 26, 28, 30, 32, 34, 36, 38, 39, 41, 43, 45, 47, 49 },
       dsac_e_flight_bounced_enabled }
 };
@@ -304,143 +304,143 @@ typedef struct {
 
 static const guard_info GUARDS[DSAC_N_GUARDS] = {
     { 0, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_flight_jac), NULL, NULL, 0, 1, 0 },  /* body_touches_far_wall_in_flight */
+      dsac_e_guard_body_touches_far_wall_in_flight_jac, NULL, NULL, 0, 1, 0 },  /* body_touches_far_wall_in_flight */
     { 4, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac), NULL, NULL, 1, 1, 0 },  /* body_touches_far_wall_in_flight_bounced */
+      dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac, NULL, NULL, 1, 1, 0 },  /* body_touches_far_wall_in_flight_bounced */
     { 1, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_jac), NULL, NULL, 2, 1, 0 },  /* body_touches_far_wall_in_stance */
+      dsac_e_guard_body_touches_far_wall_in_stance_jac, NULL, NULL, 2, 1, 0 },  /* body_touches_far_wall_in_stance */
     { 3, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 3, 1, 0 },  /* body_touches_far_wall_in_stance_slip_neg */
+      dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac, NULL, NULL, 3, 1, 0 },  /* body_touches_far_wall_in_stance_slip_neg */
     { 2, 0, -1, -1, 3, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 4, 1, 0 },  /* body_touches_far_wall_in_stance_slip_pos */
+      dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac, NULL, NULL, 4, 1, 0 },  /* body_touches_far_wall_in_stance_slip_pos */
     { 0, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_jac), NULL, NULL, 5, 1, 1 },  /* body_touches_takeoff_wall_in_flight */
+      dsac_e_guard_body_touches_takeoff_wall_in_flight_jac, NULL, NULL, 5, 1, 1 },  /* body_touches_takeoff_wall_in_flight */
     { 4, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac), NULL, NULL, 6, 1, 1 },  /* body_touches_takeoff_wall_in_flight_bounced */
+      dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac, NULL, NULL, 6, 1, 1 },  /* body_touches_takeoff_wall_in_flight_bounced */
     { 1, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_jac), NULL, NULL, 7, 1, 1 },  /* body_touches_takeoff_wall_in_stance */
+      dsac_e_guard_body_touches_takeoff_wall_in_stance_jac, NULL, NULL, 7, 1, 1 },  /* body_touches_takeoff_wall_in_stance */
     { 3, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 8, 1, 1 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
+      dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac, NULL, NULL, 8, 1, 1 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
     { 2, 1, -1, -1, 4, -2, 0,
-      FULL_ONLY(dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 9, 1, 1 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
+      dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac, NULL, NULL, 9, 1, 1 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
     { 0, 2, 1, -1, 5, -1, 0,
-      FULL_ONLY(dsac_e_guard_fall_back_jac), NULL, NULL, 10, 0, 2 },  /* fall_back */
+      dsac_e_guard_fall_back_jac, NULL, NULL, 10, 0, 2 },  /* fall_back */
     { 4, 2, 1, -1, 5, -1, 0,
-      FULL_ONLY(dsac_e_guard_fall_back_flight_bounced_jac), NULL, NULL, 10, 0, 2 },  /* fall_back_flight_bounced */
+      dsac_e_guard_fall_back_flight_bounced_jac, NULL, NULL, 10, 0, 2 },  /* fall_back_flight_bounced */
     { 0, 3, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_jac), NULL, NULL, 12, 1, 3 },  /* hinge_touches_far_wall_in_flight */
+      dsac_e_guard_hinge_touches_far_wall_in_flight_jac, NULL, NULL, 12, 1, 3 },  /* hinge_touches_far_wall_in_flight */
     { 4, 3, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac), NULL, NULL, 13, 1, 3 },  /* hinge_touches_far_wall_in_flight_bounced */
+      dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac, NULL, NULL, 13, 1, 3 },  /* hinge_touches_far_wall_in_flight_bounced */
     { 1, 2, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_jac), NULL, NULL, 14, 1, 2 },  /* hinge_touches_far_wall_in_stance */
+      dsac_e_guard_hinge_touches_far_wall_in_stance_jac, NULL, NULL, 14, 1, 2 },  /* hinge_touches_far_wall_in_stance */
     { 3, 2, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac), NULL, NULL, 15, 1, 2 },  /* hinge_touches_far_wall_in_stance_slip_neg */
+      dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac, NULL, NULL, 15, 1, 2 },  /* hinge_touches_far_wall_in_stance_slip_neg */
     { 2, 2, -1, -1, 6, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac), NULL, NULL, 16, 1, 2 },  /* hinge_touches_far_wall_in_stance_slip_pos */
+      dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac, NULL, NULL, 16, 1, 2 },  /* hinge_touches_far_wall_in_stance_slip_pos */
     { 0, 4, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac), NULL, NULL, 17, 1, 4 },  /* hinge_touches_takeoff_wall_in_flight */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac, NULL, NULL, 17, 1, 4 },  /* hinge_touches_takeoff_wall_in_flight */
     { 4, 4, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac), NULL, NULL, 18, 1, 4 },  /* hinge_touches_takeoff_wall_in_flight_bounced */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac, NULL, NULL, 18, 1, 4 },  /* hinge_touches_takeoff_wall_in_flight_bounced */
     { 1, 3, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac), NULL, NULL, 19, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac, NULL, NULL, 19, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance */
     { 3, 3, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac), NULL, NULL, 20, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac, NULL, NULL, 20, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
     { 2, 3, -1, -1, 7, -2, 0,
-      FULL_ONLY(dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac), NULL, NULL, 21, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac, NULL, NULL, 21, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
     { 0, 5, 1, 1, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_jac), dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 22, 0, 5 },  /* impact */
+      dsac_e_guard_impact_jac, dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 22, 0, 5 },  /* impact */
     { 0, 6, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_neg_jac), dsac_e_reset_impact_bounces_reverse_c_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_neg */
+      dsac_e_guard_impact_bounces_reverse_c_neg_jac, dsac_e_reset_impact_bounces_reverse_c_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_neg */
     { 4, 5, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_neg_flight_bounced */
+      dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_neg_flight_bounced */
     { 0, 7, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_pos_jac), dsac_e_reset_impact_bounces_reverse_c_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_pos */
+      dsac_e_guard_impact_bounces_reverse_c_pos_jac, dsac_e_reset_impact_bounces_reverse_c_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_pos */
     { 4, 6, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_pos_flight_bounced */
+      dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_pos_flight_bounced */
     { 0, 8, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_neg_jac), dsac_e_reset_impact_bounces_reverse_r_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_neg */
+      dsac_e_guard_impact_bounces_reverse_r_neg_jac, dsac_e_reset_impact_bounces_reverse_r_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_neg */
     { 4, 7, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_neg_flight_bounced */
+      dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_neg_flight_bounced */
     { 0, 9, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_pos_jac), dsac_e_reset_impact_bounces_reverse_r_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_pos */
+      dsac_e_guard_impact_bounces_reverse_r_pos_jac, dsac_e_reset_impact_bounces_reverse_r_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_pos */
     { 4, 8, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac), dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_pos_flight_bounced */
+      dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_pos_flight_bounced */
     { 0, 10, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_slide_neg_jac), dsac_e_reset_impact_bounces_slide_neg, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_jac), 22, 0, 5 },  /* impact_bounces_slide_neg */
+      dsac_e_guard_impact_bounces_slide_neg_jac, dsac_e_reset_impact_bounces_slide_neg, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_jac), 22, 0, 5 },  /* impact_bounces_slide_neg */
     { 4, 9, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac), dsac_e_reset_impact_bounces_slide_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_slide_neg_flight_bounced */
+      dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_slide_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_slide_neg_flight_bounced */
     { 0, 11, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_slide_pos_jac), dsac_e_reset_impact_bounces_slide_pos, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_jac), 22, 0, 5 },  /* impact_bounces_slide_pos */
+      dsac_e_guard_impact_bounces_slide_pos_jac, dsac_e_reset_impact_bounces_slide_pos, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_jac), 22, 0, 5 },  /* impact_bounces_slide_pos */
     { 4, 10, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac), dsac_e_reset_impact_bounces_slide_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_slide_pos_flight_bounced */
+      dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_slide_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_slide_pos_flight_bounced */
     { 0, 12, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_stick_c_jac), dsac_e_reset_impact_bounces_stick_c, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_jac), 22, 0, 5 },  /* impact_bounces_stick_c */
+      dsac_e_guard_impact_bounces_stick_c_jac, dsac_e_reset_impact_bounces_stick_c, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_jac), 22, 0, 5 },  /* impact_bounces_stick_c */
     { 4, 11, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac), dsac_e_reset_impact_bounces_stick_c_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_stick_c_flight_bounced */
+      dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac, dsac_e_reset_impact_bounces_stick_c_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_stick_c_flight_bounced */
     { 0, 13, 1, 4, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_stick_r_jac), dsac_e_reset_impact_bounces_stick_r, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_jac), 22, 0, 5 },  /* impact_bounces_stick_r */
+      dsac_e_guard_impact_bounces_stick_r_jac, dsac_e_reset_impact_bounces_stick_r, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_jac), 22, 0, 5 },  /* impact_bounces_stick_r */
     { 4, 12, 1, 0, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac), dsac_e_reset_impact_bounces_stick_r_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_stick_r_flight_bounced */
+      dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac, dsac_e_reset_impact_bounces_stick_r_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_stick_r_flight_bounced */
     { 4, 13, 1, 1, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_flight_bounced_jac), dsac_e_reset_impact_flight_bounced, FULL_ONLY(dsac_e_reset_impact_flight_bounced_jac), 22, 0, 5 },  /* impact_flight_bounced */
+      dsac_e_guard_impact_flight_bounced_jac, dsac_e_reset_impact_flight_bounced, FULL_ONLY(dsac_e_reset_impact_flight_bounced_jac), 22, 0, 5 },  /* impact_flight_bounced */
     { 0, 14, 1, -1, 8, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_pulls_jac), NULL, NULL, 22, 0, 5 },  /* impact_pulls */
+      dsac_e_guard_impact_pulls_jac, NULL, NULL, 22, 0, 5 },  /* impact_pulls */
     { 4, 14, 1, -1, 8, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_pulls_flight_bounced_jac), NULL, NULL, 22, 0, 5 },  /* impact_pulls_flight_bounced */
+      dsac_e_guard_impact_pulls_flight_bounced_jac, NULL, NULL, 22, 0, 5 },  /* impact_pulls_flight_bounced */
     { 0, 15, 1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_neg_jac), dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 22, 0, 5 },  /* impact_slip_neg */
+      dsac_e_guard_impact_slip_neg_jac, dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 22, 0, 5 },  /* impact_slip_neg */
     { 4, 15, 1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_neg_flight_bounced_jac), dsac_e_reset_impact_slip_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_neg_flight_bounced */
+      dsac_e_guard_impact_slip_neg_flight_bounced_jac, dsac_e_reset_impact_slip_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_neg_flight_bounced */
     { 0, 16, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_neg_reverses_jac), dsac_e_reset_impact_slip_neg_reverses, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_jac), 22, 0, 5 },  /* impact_slip_neg_reverses */
+      dsac_e_guard_impact_slip_neg_reverses_jac, dsac_e_reset_impact_slip_neg_reverses, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_jac), 22, 0, 5 },  /* impact_slip_neg_reverses */
     { 4, 16, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac), dsac_e_reset_impact_slip_neg_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_neg_reverses_flight_bounced */
+      dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac, dsac_e_reset_impact_slip_neg_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_neg_reverses_flight_bounced */
     { 0, 17, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_pos_jac), dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 22, 0, 5 },  /* impact_slip_pos */
+      dsac_e_guard_impact_slip_pos_jac, dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 22, 0, 5 },  /* impact_slip_pos */
     { 4, 17, 1, 2, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_pos_flight_bounced_jac), dsac_e_reset_impact_slip_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_pos_flight_bounced */
+      dsac_e_guard_impact_slip_pos_flight_bounced_jac, dsac_e_reset_impact_slip_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_pos_flight_bounced */
     { 0, 18, 1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_pos_reverses_jac), dsac_e_reset_impact_slip_pos_reverses, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_jac), 22, 0, 5 },  /* impact_slip_pos_reverses */
+      dsac_e_guard_impact_slip_pos_reverses_jac, dsac_e_reset_impact_slip_pos_reverses, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_jac), 22, 0, 5 },  /* impact_slip_pos_reverses */
     { 4, 18, 1, 3, -1, -1, 0,
-      FULL_ONLY(dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac), dsac_e_reset_impact_slip_pos_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_pos_reverses_flight_bounced */
+      dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac, dsac_e_reset_impact_slip_pos_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_pos_reverses_flight_bounced */
     { 1, 4, 1, 1, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_jac), dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 50, 0, 4 },  /* motor_phase */
+      dsac_e_guard_motor_phase_jac, dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 50, 0, 4 },  /* motor_phase */
     { 3, 4, 1, 3, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_neg_jac), dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 50, 0, 4 },  /* motor_phase_stance_slip_neg */
+      dsac_e_guard_motor_phase_stance_slip_neg_jac, dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 50, 0, 4 },  /* motor_phase_stance_slip_neg */
     { 2, 4, 1, 2, -1, -1, 1,
-      FULL_ONLY(dsac_e_guard_motor_phase_stance_slip_pos_jac), dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 50, 0, 4 },  /* motor_phase_stance_slip_pos */
+      dsac_e_guard_motor_phase_stance_slip_pos_jac, dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 50, 0, 4 },  /* motor_phase_stance_slip_pos */
     { 1, 5, 1, 0, -1, 9, 0,
-      FULL_ONLY(dsac_e_guard_release_jac), dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 53, 0, 5 },  /* release */
+      dsac_e_guard_release_jac, dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 53, 0, 5 },  /* release */
     { 3, 5, 1, 0, -1, 9, 0,
-      FULL_ONLY(dsac_e_guard_release_stance_slip_neg_jac), dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 53, 0, 5 },  /* release_stance_slip_neg */
+      dsac_e_guard_release_stance_slip_neg_jac, dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 53, 0, 5 },  /* release_stance_slip_neg */
     { 2, 5, 1, 0, -1, 9, 0,
-      FULL_ONLY(dsac_e_guard_release_stance_slip_pos_jac), dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 53, 0, 5 },  /* release_stance_slip_pos */
+      dsac_e_guard_release_stance_slip_pos_jac, dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 53, 0, 5 },  /* release_stance_slip_pos */
     { 1, 6, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_painleve_flight_consistent_jac), dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 53, 1, 6 },  /* stance_painleve_flight_consistent */
+      dsac_e_guard_stance_painleve_flight_consistent_jac, dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 53, 1, 6 },  /* stance_painleve_flight_consistent */
     { 1, 7, 1, 3, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_begins_jac), dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 57, 0, 7 },  /* stance_slip_neg_begins */
+      dsac_e_guard_stance_slip_neg_begins_jac, dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 57, 0, 7 },  /* stance_slip_neg_begins */
     { 1, 8, 1, -1, 10, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_jac), NULL, NULL, 58, 0, 7 },  /* stance_slip_neg_painleve */
+      dsac_e_guard_stance_slip_neg_painleve_jac, NULL, NULL, 58, 0, 7 },  /* stance_slip_neg_painleve */
     { 1, 9, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_painleve_leaves_jac), dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 53, 0, 7 },  /* stance_slip_neg_painleve_leaves */
+      dsac_e_guard_stance_slip_neg_painleve_leaves_jac, dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 53, 0, 7 },  /* stance_slip_neg_painleve_leaves */
     { 3, 6, 1, 2, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_reverses_jac), dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 60, 0, 6 },  /* stance_slip_neg_reverses */
+      dsac_e_guard_stance_slip_neg_reverses_jac, dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 60, 0, 6 },  /* stance_slip_neg_reverses */
     { 3, 7, 1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_sticks_jac), dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 61, 0, 6 },  /* stance_slip_neg_sticks */
+      dsac_e_guard_stance_slip_neg_sticks_jac, dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 61, 0, 6 },  /* stance_slip_neg_sticks */
     { 3, 8, 1, -1, 11, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_neg_stops_inconsistently_jac), NULL, NULL, 62, 0, 6 },  /* stance_slip_neg_stops_inconsistently */
+      dsac_e_guard_stance_slip_neg_stops_inconsistently_jac, NULL, NULL, 62, 0, 6 },  /* stance_slip_neg_stops_inconsistently */
     { 1, 10, 1, 2, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_begins_jac), dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 63, 0, 10 },  /* stance_slip_pos_begins */
+      dsac_e_guard_stance_slip_pos_begins_jac, dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 63, 0, 10 },  /* stance_slip_pos_begins */
     { 1, 11, 1, -1, 10, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_jac), NULL, NULL, 64, 0, 10 },  /* stance_slip_pos_painleve */
+      dsac_e_guard_stance_slip_pos_painleve_jac, NULL, NULL, 64, 0, 10 },  /* stance_slip_pos_painleve */
     { 1, 12, 1, 0, -1, -2, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_painleve_leaves_jac), dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 53, 0, 10 },  /* stance_slip_pos_painleve_leaves */
+      dsac_e_guard_stance_slip_pos_painleve_leaves_jac, dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 53, 0, 10 },  /* stance_slip_pos_painleve_leaves */
     { 2, 6, -1, 3, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_reverses_jac), dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 66, 0, 6 },  /* stance_slip_pos_reverses */
+      dsac_e_guard_stance_slip_pos_reverses_jac, dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 66, 0, 6 },  /* stance_slip_pos_reverses */
     { 2, 7, -1, 1, -1, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_sticks_jac), dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 67, 0, 6 },  /* stance_slip_pos_sticks */
+      dsac_e_guard_stance_slip_pos_sticks_jac, dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 67, 0, 6 },  /* stance_slip_pos_sticks */
     { 2, 8, -1, -1, 11, -3, 0,
-      FULL_ONLY(dsac_e_guard_stance_slip_pos_stops_inconsistently_jac), NULL, NULL, 68, 0, 6 }  /* stance_slip_pos_stops_inconsistently */
+      dsac_e_guard_stance_slip_pos_stops_inconsistently_jac, NULL, NULL, 68, 0, 6 }  /* stance_slip_pos_stops_inconsistently */
 };
 
 #ifndef DSAC_RT_ONLY
@@ -633,7 +633,6 @@ static int call1(dsac_workspace* ws, fn_t f, const casadi_real* a0, const casadi
     return f(ws->arg, ws->res, ws->iw, ws->w, 0);
 }
 
-#ifndef DSAC_RT_ONLY
 static int call3(dsac_workspace* ws, fn_t f, const casadi_real* a0, const casadi_real* a1,
                  const casadi_real* a2, casadi_real* r0) {
     ws->arg[0] = a0;
@@ -642,7 +641,6 @@ static int call3(dsac_workspace* ws, fn_t f, const casadi_real* a0, const casadi
     ws->res[0] = r0;
     return f(ws->arg, ws->res, ws->iw, ws->w, 0);
 }
-#endif
 
 /* ws->pc = [p; pre(p)] for phase ph: once at every phase start (run_phase, and each entry of the
  * real-time stepper), before any rhs() or rk_step() of that phase */
@@ -834,7 +832,30 @@ static casadi_real locate(dsac_workspace* ws, const phase_info* ph, const casadi
     return locate_in(ws, ph, y, p, li, 0, ga, gb, b, max_iter);
 }
 
-#ifndef DSAC_RT_ONLY
+/* the rate of the dense output at theta of the step of size h (dense_eval's polynomial
+ * differentiated along its Horner scheme, over h): the state's rate inside the step without a
+ * right-hand side, one order below the dense output's */
+static void dense_rate(const dsac_workspace* ws, int n, casadi_real h, casadi_real theta, casadi_real* out) {
+    casadi_real s = 1 - theta;
+    int i, r;
+    for (i = 0; i < n; i++) {
+        casadi_real v = ws->dense[6][i], dv = 0;
+        for (r = 5; r >= 0; r--) {
+            /* as dense_eval: times theta after the rows 6, 4, 2 (and 0), times 1 - theta after 5, 3, 1 */
+            if (r % 2 == 1) {
+                dv = dv * theta + v;
+                v *= theta;
+            } else {
+                dv = dv * s - v;
+                v *= s;
+            }
+            v += ws->dense[r][i];
+        }
+        dv = dv * theta + v;
+        out[i] = dv / h;
+    }
+}
+
 static casadi_real sign_of(casadi_real v) { return v > 0 ? 1 : (v < 0 ? -1 : 0); }
 
 /* theta in (0, 1) of a step of size h where a guard with values g0, g1 and rates r0, r1 at the
@@ -897,10 +918,12 @@ static casadi_real graze_suspect(int direction, casadi_real h, casadi_real g0, c
  * pre-crossing side) brackets with the sign of that side (a zero rate brackets nothing, and the
  * bisection would walk to the start) and crosses only past `noise`, what the step's own error
  * makes of the guard (near the start the dense output reads it within that of zero, either side:
- * the DSAC's tip released at rest from the wall read +7.6e-7 m in float, at atol 1e-6) */
+ * the DSAC's tip released at rest from the wall read +7.6e-7 m in float, at atol 1e-6). With
+ * h_rate > 0 (the step's size: the real-time stepper) the state's rate inside the step is the dense
+ * output's (dense_rate: no right-hand side, so the stepper's work stays exactly counted), else f. */
 static casadi_real graze_crossing(dsac_workspace* ws, const phase_info* ph, const casadi_real* p, int li,
                                   casadi_real theta0, int direction, casadi_real g_a, casadi_real r_a,
-                                  casadi_real noise, casadi_real* g_out) {
+                                  casadi_real noise, casadi_real h_rate, casadi_real* g_out) {
     casadi_real side = direction != 0 ? -sign_of((casadi_real)direction) : sign_of(g_a);
     int at_rest = g_a == 0 && r_a == 0, it;
     casadi_real lo = 0, hi = 1, r_lo = at_rest ? side : r_a, th = theta0;
@@ -914,7 +937,8 @@ static casadi_real graze_crossing(dsac_workspace* ws, const phase_info* ph, cons
             *g_out = gv;
             return th;
         }
-        rhs(ws, ph, ws->ytmp, ws->ftmp);
+        if (h_rate > 0) dense_rate(ws, ph->nxa, h_rate, th, ws->ftmp);
+        else rhs(ws, ph, ws->ytmp, ws->ftmp);
         call3(ws, ph->rates, ws->ytmp, ws->ftmp, p, ws->rtmp);
         dg = ws->rtmp[li];
         if (dg == 0 || hi - lo <= LOCATE_TOL) break;
@@ -934,26 +958,33 @@ static casadi_real graze_crossing(dsac_workspace* ws, const phase_info* ph, cons
  * points across it (the DSAC's tip released with an acceleration into the take-off wall), else -1:
  * such a guard crosses at once, by a dip however shallow and short, that no step grid resolves
  * (planner.sim.hybrid.starts_across). The others on their surface get the value 0 exactly, so the
- * graze check sees them start on zero. A disarmed or leniently entered guard is left alone. */
+ * graze check sees them start on zero. A disarmed or leniently entered guard is left alone. A twin
+ * (a copy of one surface) is at rest where its twin is: one gradient a surface. The probe's right-hand
+ * sides (4) are the only ones this costs. */
 static int starts_across(dsac_workspace* ws, const phase_info* ph, const casadi_real* p, const int* active,
                          int disarm) {
     casadi_real eps = sizeof(casadi_real) < sizeof(double) ? (casadi_real)1.1920929e-07 : (casadi_real)2.220446049250313e-16;
     casadi_real ts_tmax[2], delta, r0[DSAC_NG_MAX];
-    int i, q, s, probed = 0;
+    int i, q, s, probed = 0, rest[DSAC_NG_MAX];
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
-        casadi_real dgs = 0, xs = 0, fs = 0;
+        rest[i] = -1;
         if (!active[i] || G->direction == 0 || ph->guard_ids[i] == disarm || G->at_entry != -1) continue;
-        call1(ws, G->jac, ws->y, p, ws->dg, NULL);
-        for (q = 0; q < ph->nx; q++) {
-            dgs += CLIMB_F(fabs)(ws->dg[q]);
-            if (CLIMB_F(fabs)(ws->y[q]) > xs) xs = CLIMB_F(fabs)(ws->y[q]);
-            if (CLIMB_F(fabs)(ws->k[0][q]) > fs) fs = CLIMB_F(fabs)(ws->k[0][q]);
+        if (G->twin < i && rest[G->twin] >= 0) {
+            rest[i] = rest[G->twin];
+        } else {
+            casadi_real dgs = 0, xs = 0, fs = 0;
+            call1(ws, G->jac, ws->y, p, ws->dg, NULL);
+            for (q = 0; q < ph->nx; q++) {
+                dgs += CLIMB_F(fabs)(ws->dg[q]);
+                if (CLIMB_F(fabs)(ws->y[q]) > xs) xs = CLIMB_F(fabs)(ws->y[q]);
+                if (CLIMB_F(fabs)(ws->k[0][q]) > fs) fs = CLIMB_F(fabs)(ws->k[0][q]);
+            }
+            /* rounding of g and of its rate: a few ulps of the state's and its rate's magnitude (a
+             * velocity left at 1e-19 by a mode switch's linear solve is at rest) */
+            rest[i] = CLIMB_F(fabs)(ws->g[i]) <= 64 * eps * dgs * xs && CLIMB_F(fabs)(ws->r[i]) <= 64 * eps * dgs * fs;
         }
-        /* rounding of g and of its rate: a few ulps of the state's and its rate's magnitude (a
-         * velocity left at 1e-19 by a mode switch's linear solve is at rest) */
-        if (!(CLIMB_F(fabs)(ws->g[i]) <= 64 * eps * dgs * xs) || !(CLIMB_F(fabs)(ws->r[i]) <= 64 * eps * dgs * fs))
-            continue;
+        if (!rest[i]) continue;
         ws->g[i] = 0;
         r0[i] = ws->r[i];
         ws->r[i] = 0;
@@ -981,25 +1012,13 @@ static int starts_across(dsac_workspace* ws, const phase_info* ph, const casadi_
     }
     return -1;
 }
-#endif
 
-/* whether local guard li may fire at theta of the step on the dense output (all its enabling
- * conditions > 0, as planner.sim.hybrid checks them at the located crossing) */
-static int enabled_at(dsac_workspace* ws, const phase_info* ph, const casadi_real* y, const casadi_real* p,
-                      int li, casadi_real theta) {
-    if (ph->enabled == NULL) return 1;
-    dense_eval(ws, ph->nxa, y, theta, ws->ytmp);
-    call1(ws, ph->enabled, ws->ytmp, p, ws->gtmp, NULL);
-    return ws->gtmp[li] > 0;
-}
-
-
-#ifndef DSAC_RT_ONLY
-/* what one accepted step of run_phase has worked out on its dense output, so that no step prepares
+/* what one accepted step (of run_phase or of the real-time stepper) has worked out on its dense output, so that no step prepares
  * it twice, locates one surface twice (a derived mode's copies of a guard) or evaluates the
  * enabling conditions twice at one point */
 typedef struct {
     int dense_ready;
+    int max_iter;                         /* of each location (Illinois) */
     casadi_real theta[DSAC_NG_MAX];  /* the located crossing of each guard, -1 not yet */
     casadi_real en_theta;                 /* where en holds the enabling conditions, -1 nowhere */
     casadi_real en[DSAC_NG_MAX];
@@ -1017,7 +1036,7 @@ static casadi_real step_locate(step_cache* sc, dsac_workspace* ws, const phase_i
     if (sc->theta[li] >= 0) return sc->theta[li];
     if (sc->theta[tw] >= 0) return sc->theta[li] = sc->theta[tw];
     step_dense(sc, ws, ph, h);
-    return sc->theta[li] = sc->theta[tw] = locate(ws, ph, ws->y, p, li, ws->g[li], ws->gnew[li], 1, 60);
+    return sc->theta[li] = sc->theta[tw] = locate(ws, ph, ws->y, p, li, ws->g[li], ws->gnew[li], 1, sc->max_iter);
 }
 
 static int step_enabled(step_cache* sc, dsac_workspace* ws, const phase_info* ph, const casadi_real* p, int li,
@@ -1033,6 +1052,7 @@ static int step_enabled(step_cache* sc, dsac_workspace* ws, const phase_info* ph
     return sc->en[li] > 0;
 }
 
+#ifndef DSAC_RT_ONLY
 /* whether a step with crossings has one of a guard that may fire there (the full engine's
  * adaptive steps; the real-time stepper checks each located crossing) */
 static int enabled_crossing(step_cache* sc, dsac_workspace* ws, const phase_info* ph, const casadi_real* p,
@@ -1046,6 +1066,122 @@ static int enabled_crossing(step_cache* sc, dsac_workspace* ws, const phase_info
     return 0;
 }
 #endif
+
+static void step_start(step_cache* sc, const phase_info* ph, int max_iter) {
+    int i;
+    sc->dense_ready = 0;
+    sc->max_iter = max_iter;
+    sc->en_theta = -1;
+    for (i = 0; i < ph->ng; i++) sc->theta[i] = -1;
+}
+
+/* the error the step makes of local guard li on its surface at rest at the step start: its gradient
+ * times the tolerance of the state (graze_crossing's noise) */
+static casadi_real rest_noise(dsac_workspace* ws, const phase_info* ph, const casadi_real* p, int li,
+                              const dsac_options* opt) {
+    casadi_real dgs = 0, xs = 0;
+    int q;
+    call1(ws, GUARDS[ph->guard_ids[li]].jac, ws->y, p, ws->dg, NULL);
+    for (q = 0; q < ph->nx; q++) {
+        dgs += CLIMB_F(fabs)(ws->dg[q]);
+        if (CLIMB_F(fabs)(ws->y[q]) > xs) xs = CLIMB_F(fabs)(ws->y[q]);
+    }
+    return dgs * (opt->atol + opt->rtol * xs);
+}
+
+/* No event missed inside the accepted step y -> ynew of size h (ws->r: the rates at y): the rates at
+ * ynew into ws->rnew, and per active guard not crossed at the ends graze_at (the dense output's theta
+ * past zero before the guard's extremum: a dip from the pre-crossing side) or back_at (after the
+ * extremum of a dip from the far side: a guard that must leave its surface first) with the guard's
+ * value there in graze_g, -1 where none (as hybrid.py's graze_suspect and _graze_crossing); a twin
+ * (a derived mode's copy of one surface) takes its twin's. Returns whether any was found. h_rate > 0:
+ * the rates inside the step from the dense output (graze_crossing). */
+static int step_grazes(step_cache* sc, dsac_workspace* ws, const phase_info* ph, const casadi_real* p,
+                       const int* active, casadi_real h, const dsac_options* opt, int dense_rates,
+                       casadi_real* graze_at, casadi_real* back_at, casadi_real* graze_g) {
+    int i, grazed = 0;
+    call3(ws, ph->rates, ws->ynew, ws->k[12], p, ws->rnew);
+    for (i = 0; i < ph->ng; i++) {
+        const guard_info* G = &GUARDS[ph->guard_ids[i]];
+        casadi_real th;
+        graze_at[i] = back_at[i] = -1;
+        graze_g[i] = 0;
+        if (!active[i]) continue;
+        if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction) {
+            /* the same values at the ends: the same suspicion and extremum */
+            graze_at[i] = graze_at[G->twin];
+            back_at[i] = back_at[G->twin];
+            graze_g[i] = graze_g[G->twin];
+            continue;
+        }
+        if (crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
+        th = graze_suspect(G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
+        if (th < 0 && G->direction != 0 && G->direction * ws->g[i] >= 0 && G->direction * ws->gnew[i] > 0) {
+            /* on its far side at both ends (a guard that must leave its surface before it fires:
+             * a slip's v_t = 0 as the slip begins, a disarmed section event): a dip to the near
+             * side and back inside the step is a crossing, located after the dip's extremum
+             * (hybrid.py: the same with the sides swapped) */
+            th = graze_suspect(-G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
+            if (th < 0) continue;
+            step_dense(sc, ws, ph, h);
+            back_at[i] = graze_crossing(ws, ph, p, i, th, -G->direction, ws->g[i], ws->r[i], 0,
+                                        dense_rates ? h : 0, &graze_g[i]);
+            if (back_at[i] >= 0 && !(G->direction * graze_g[i] < 0)) back_at[i] = -1;   /* a touch */
+            if (back_at[i] >= 0) grazed = 1;
+            continue;
+        }
+        if (th < 0) continue;
+        step_dense(sc, ws, ph, h);
+        /* on its surface at rest at the start: crossed only past what the step's error makes of it */
+        graze_at[i] = graze_crossing(ws, ph, p, i, th, G->direction, ws->g[i], ws->r[i],
+                                     ws->g[i] == 0 && ws->r[i] == 0 ? rest_noise(ws, ph, p, i, opt) : 0,
+                                     dense_rates ? h : 0, &graze_g[i]);
+        if (graze_at[i] >= 0) grazed = 1;
+    }
+    return grazed;
+}
+
+/* local index of the first event in the step that may fire there (crossings at the ends located
+ * on the dense output, grazes from step_grazes located before their extremum or after their dip),
+ * its theta in *best (left alone when none), else -1; a twin's location is its twin's */
+static int step_first_event(step_cache* sc, dsac_workspace* ws, const phase_info* ph, const casadi_real* p,
+                            const int* active, casadi_real h, const casadi_real* graze_at, const casadi_real* back_at,
+                            const casadi_real* graze_g, casadi_real* best) {
+    casadi_real graze_theta[DSAC_NG_MAX];
+    int i, which = -1;
+    step_dense(sc, ws, ph, h);
+    for (i = 0; i < ph->ng; i++) {
+        if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) {
+            casadi_real th = step_locate(sc, ws, ph, p, i, h);
+            if (!step_enabled(sc, ws, ph, p, i, th)) continue;
+            if (*best < 0 || th < *best) {
+                *best = th;
+                which = i;
+            }
+        }
+    }
+    for (i = 0; i < ph->ng; i++) {
+        const guard_info* G = &GUARDS[ph->guard_ids[i]];
+        casadi_real th;
+        graze_theta[i] = -1;
+        if (!active[i] || (graze_at[i] < 0 && back_at[i] < 0)) continue;
+        if (G->twin < i && graze_theta[G->twin] >= 0 && graze_at[G->twin] == graze_at[i] && back_at[G->twin] == back_at[i]
+            && graze_g[G->twin] == graze_g[i]) {
+            th = graze_theta[i] = graze_theta[G->twin];
+        } else {
+            /* crossed before the extremum inside the step, or back across after a dip */
+            th = graze_theta[i] = graze_at[i] >= 0
+                ? locate(ws, ph, ws->y, p, i, ws->g[i], graze_g[i], graze_at[i], sc->max_iter)
+                : locate_in(ws, ph, ws->y, p, i, back_at[i], graze_g[i], ws->gnew[i], 1, sc->max_iter);
+        }
+        if (!step_enabled(sc, ws, ph, p, i, th)) continue;
+        if (*best < 0 || th < *best) {
+            *best = th;
+            which = i;
+        }
+    }
+    return which;
+}
 
 #ifndef DSAC_RT_ONLY
 /* worst |lambda_t| - mu max(-lambda_n, 0) over the contacts (the wall pushes with -lambda) */
@@ -1235,93 +1371,18 @@ static phase_end run_phase(dsac_workspace* ws, const dsac_options* opt, const ph
             }
             continue;
         }
-        sc.dense_ready = 0;
-        sc.en_theta = -1;
-        for (i = 0; i < ph->ng; i++) {
-            sc.theta[i] = -1;
+        step_start(&sc, ph, 60);
+        for (i = 0; i < ph->ng; i++)
             if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = i;
-        }
         if (hit >= 0 && !enabled_crossing(&sc, ws, ph, p, active, h)) hit = -1;
-        for (i = 0; i < ph->ng; i++) graze_at[i] = back_at[i] = -1;
-        if (DSAC_GRAZE_CHECK && n_active > 0) {
-            /* no event missed inside a step: a guard on its pre-crossing side at both ends whose
-             * rates say it may have crossed zero and come back has its extremum checked on the
-             * dense output (as hybrid.py's graze_suspect and _graze_crossing); a twin's is its
-             * twin's */
-            call3(ws, ph->rates, ws->ynew, ws->k[12], p, ws->rnew);
-            for (i = 0; i < ph->ng; i++) {
-                const guard_info* G = &GUARDS[ph->guard_ids[i]];
-                casadi_real th;
-                if (!active[i] || crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
-                th = graze_suspect(G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
-                if (th < 0 && G->direction != 0 && G->direction * ws->g[i] >= 0 && G->direction * ws->gnew[i] > 0) {
-                    /* on its far side at both ends (a guard that must leave its surface before it fires:
-                     * a slip's v_t = 0 as the slip begins, a disarmed section event): a dip to the near
-                     * side and back inside the step is a crossing, located after the dip's extremum
-                     * (hybrid.py: the same with the sides swapped) */
-                    th = graze_suspect(-G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
-                    if (th < 0) continue;
-                    if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction) {
-                        back_at[i] = back_at[G->twin];
-                        graze_g[i] = graze_g[G->twin];
-                    } else {
-                        step_dense(&sc, ws, ph, h);
-                        back_at[i] = graze_crossing(ws, ph, p, i, th, -G->direction, ws->g[i], ws->r[i], 0, &graze_g[i]);
-                        if (back_at[i] >= 0 && !(G->direction * graze_g[i] < 0)) back_at[i] = -1;   /* a touch */
-                    }
-                    if (back_at[i] >= 0) grazed = 1;
-                    continue;
-                }
-                if (th < 0) continue;
-                if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction) {
-                    graze_at[i] = graze_at[G->twin];
-                    graze_g[i] = graze_g[G->twin];
-                } else {
-                    casadi_real noise = 0;
-                    if (ws->g[i] == 0 && ws->r[i] == 0) {
-                        /* on its surface at rest at the start: the guard's error in this step, its
-                         * gradient times the tolerance of the state */
-                        casadi_real dgs = 0, xs = 0;
-                        int q;
-                        call1(ws, G->jac, ws->y, p, ws->dg, NULL);
-                        for (q = 0; q < ph->nx; q++) {
-                            dgs += CLIMB_F(fabs)(ws->dg[q]);
-                            if (CLIMB_F(fabs)(ws->y[q]) > xs) xs = CLIMB_F(fabs)(ws->y[q]);
-                        }
-                        noise = dgs * (opt->atol + opt->rtol * xs);
-                    }
-                    step_dense(&sc, ws, ph, h);
-                    graze_at[i] = graze_crossing(ws, ph, p, i, th, G->direction, ws->g[i], ws->r[i], noise, &graze_g[i]);
-                }
-                if (graze_at[i] >= 0) grazed = 1;
-            }
-        }
+        if (DSAC_GRAZE_CHECK && n_active > 0)
+            grazed = step_grazes(&sc, ws, ph, p, active, h, opt, 0, graze_at, back_at, graze_g);
+        else
+            for (i = 0; i < ph->ng; i++) graze_at[i] = back_at[i] = -1;
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
             fric = 1;
         if (hit >= 0 || grazed || fric) {
-            step_dense(&sc, ws, ph, h);
-            for (i = 0; i < ph->ng; i++) {
-                if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) {
-                    casadi_real th = step_locate(&sc, ws, ph, p, i, h);
-                    if (!step_enabled(&sc, ws, ph, p, i, th)) continue;
-                    if (best < 0 || th < best) {
-                        best = th;
-                        which = i;
-                    }
-                }
-            }
-            for (i = 0; i < ph->ng; i++) {
-                if (active[i] && (graze_at[i] >= 0 || back_at[i] >= 0)) {
-                    /* crossed before the extremum inside the step, or back across after a dip */
-                    casadi_real th = graze_at[i] >= 0 ? locate(ws, ph, ws->y, p, i, ws->g[i], graze_g[i], graze_at[i], 60)
-                                                      : locate_in(ws, ph, ws->y, p, i, back_at[i], graze_g[i], ws->gnew[i], 1, 60);
-                    if (!step_enabled(&sc, ws, ph, p, i, th)) continue;
-                    if (best < 0 || th < best) {
-                        best = th;
-                        which = i;
-                    }
-                }
-            }
+            which = step_first_event(&sc, ws, ph, p, active, h, graze_at, back_at, graze_g, &best);
             if (fric) {
                 casadi_real th = locate_friction(ws, ph, ws->y, p, opt->friction);
                 if (best < 0 || th < best) {
@@ -1769,6 +1830,8 @@ int dsac_rt_init(dsac_rt_state* st, int phase, const casadi_real* x, const casad
     st->last_guard = -1;
     st->n_events = 0;
     st->periods = 0;
+    st->n_dense = st->n_probes = 0;
+    st->phase_start = 1;
     st->outcome = DSAC_COMPLETED;
     if (phase < 0 || phase >= DSAC_N_PHASES || !all_finite(x, PHASES[phase].nx) || !params_valid(p, 1)) {
         st->phase = 0;
@@ -1789,10 +1852,14 @@ static void rt_add_time(dsac_rt_state* st, casadi_real d) {
 }
 
 /* the real-time stepper enters phase st->phase at ws->y: [p; pre(p)], the
- * guards there (a disarmed one moved off its surface), an at-entry outcome, k[0] = f(y) */
-static int rt_enter(dsac_rt_state* st, dsac_workspace* ws, const dsac_options* opt) {
+ * guards there (a disarmed one moved off its surface), an at-entry outcome, k[0] = f(y), the
+ * active guards (ws->active: all but the section-only ones) and their rates (ws->r); at a phase's
+ * first state (st->phase_start) *across gets the local index of a guard at rest on its surface
+ * whose rate turns across it (starts_across), else -1 */
+static int rt_enter(dsac_rt_state* st, dsac_workspace* ws, const dsac_options* opt, int* across) {
     const phase_info* ph;
     int i, entries;
+    *across = -1;
     /* a guard that fires at entry (a stick mode entered outside the cone) switches the mode at
      * once; the derived modes it leads to have no such guard, so two entries suffice */
     for (entries = 0; entries < 2; entries++) {
@@ -1835,6 +1902,18 @@ static int rt_enter(dsac_rt_state* st, dsac_workspace* ws, const dsac_options* o
         }
         rhs(ws, ph, ws->y, ws->k[0]);
         if (!all_finite(ws->k[0], ph->nxa)) return st->outcome = DSAC_INVALID_INPUT;
+        {
+            int n_active = 0;
+            for (i = 0; i < ph->ng; i++) n_active += (ws->active[i] = !GUARDS[ph->guard_ids[i]].section_only);
+            if (DSAC_GRAZE_CHECK && n_active > 0) {
+                call3(ws, ph->rates, ws->y, ws->k[0], st->p, ws->r);
+                if (st->phase_start) {
+                    unsigned long long before = ws->n_rhs;
+                    *across = starts_across(ws, ph, st->p, ws->active, st->disarm);
+                    if (ws->n_rhs != before) st->n_probes++;
+                }
+            }
+        }
         (void)fired;
         (void)i;
         return DSAC_COMPLETED;
@@ -1845,48 +1924,54 @@ static int rt_enter(dsac_rt_state* st, dsac_workspace* ws, const dsac_options* o
 int dsac_rt_advance(dsac_rt_state* st, dsac_workspace* ws, casadi_real dt, int substeps,
                           int max_events, const dsac_options* opt) {
     casadi_real h, left = 0;
-    int k = 0, i, resets = 0;
+    int k = 0, i, resets = 0, across = -1;
     ws->n_rhs = ws->n_steps = ws->n_rejected = 0;
     st->n_events = 0;
+    st->n_dense = st->n_probes = 0;
     st->last_guard = -1;
     if (st->outcome != DSAC_COMPLETED) return st->outcome;
     h = isfinite(dt) && substeps >= 1 ? dt / (casadi_real)substeps : 0;
     if (!(dt > 0) || !(h > 0) || max_events < 0) return st->outcome = DSAC_INVALID_INPUT;
     for (i = 0; i < DSAC_NXA_MAX; i++) ws->y[i] = st->x[i];
-    if (rt_enter(st, ws, opt) != DSAC_COMPLETED) return st->outcome;
+    if (rt_enter(st, ws, opt, &across) != DSAC_COMPLETED) return st->outcome;
     for (k = 0; k < substeps; k++) {
-        /* one step of the grid, split at its events: each reset adds the step that finishes it */
+        /* one step of the grid, split at its events: each reset adds the step that finishes it
+         * (a guard that crosses as its phase begins is an event there, before any step) */
         left = h;
-        while (left > 0) {
+        while (left > 0 || across >= 0) {
             const phase_info* ph = &PHASES[st->phase];
             casadi_real best = -1;
-            int which = -1, prepared = 0;
-            ws->n_steps++;
-            rk_step(ws, ph, ws->y, left, ws->ynew, opt, 0);
-            if (!all_finite(ws->ynew, ph->nxa)) {
-                st->outcome = DSAC_INTEGRATION_FAILED;
-                goto stop;
-            }
-            for (i = 0; i < ph->ng; i++) {
-                const guard_info* G = &GUARDS[ph->guard_ids[i]];
-                if (!G->section_only && crossed(ws->g[i], ws->gnew[i], G->direction)) {
-                    casadi_real th;
-                    if (G->param_gated) {
-                        /* switched off by the parameters (a touch under touch_check = 0): no locating */
-                        call1(ws, ph->enabled, ws->y, st->p, ws->gtmp, NULL);
-                        if (!(ws->gtmp[i] > 0)) continue;
-                    }
-                    /* once per step: guards on one surface (a family's copies with their enabling
-                     * conditions) cross together, and the dense output's stages cost right-hand sides */
-                    if (!prepared) dense_prepare(ws, ph, ws->y, ws->ynew, left);
-                    prepared = 1;
-                    th = locate(ws, ph, ws->y, st->p, i, ws->g[i], ws->gnew[i], 1, 40);
-                    if (!enabled_at(ws, ph, ws->y, st->p, i, th)) continue;
-                    if (which < 0 || th < best) {
-                        best = th;
-                        which = i;
-                    }
+            int which = -1, checked = 0;
+            if (across >= 0) {
+                which = across;
+                best = 0;
+                across = -1;
+            } else {
+                step_cache sc;
+                casadi_real graze_at[DSAC_NG_MAX], back_at[DSAC_NG_MAX], graze_g[DSAC_NG_MAX];
+                int hit = 0, grazed = 0, n_active = 0;
+                ws->n_steps++;
+                rk_step(ws, ph, ws->y, left, ws->ynew, opt, 0);
+                if (!all_finite(ws->ynew, ph->nxa)) {
+                    st->outcome = DSAC_INTEGRATION_FAILED;
+                    goto stop;
                 }
+                step_start(&sc, ph, 40);
+                for (i = 0; i < ph->ng; i++) {
+                    n_active += ws->active[i];
+                    if (ws->active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = 1;
+                }
+                if (DSAC_GRAZE_CHECK && n_active > 0) {
+                    /* no event missed inside a step (as run_phase): the rates inside it from the
+                     * dense output, so the check costs no right-hand side beyond the dense output's */
+                    grazed = step_grazes(&sc, ws, ph, st->p, ws->active, left, opt, 1, graze_at, back_at, graze_g);
+                    checked = 1;
+                }
+                /* the dense output once a step: guards on one surface (a family's copies with their
+                 * enabling conditions) cross together, located once */
+                if (hit || grazed)
+                    which = step_first_event(&sc, ws, ph, st->p, ws->active, left, graze_at, back_at, graze_g, &best);
+                if (sc.dense_ready) st->n_dense++;
             }
             if (which >= 0) {
                 /* the event state is the dense output's (of the step's order but one): no step to it */
@@ -1923,15 +2008,20 @@ int dsac_rt_advance(dsac_rt_state* st, dsac_workspace* ws, casadi_real dt, int s
                 resets++;
                 st->disarm = G->next == st->phase ? st->last_guard : -1;
                 st->phase = G->next;
-                if (rt_enter(st, ws, opt) != DSAC_COMPLETED) goto stop;
+                st->phase_start = 1;
+                if (rt_enter(st, ws, opt, &across) != DSAC_COMPLETED) goto stop;
                 continue;
             }
+            if (checked)
+                for (i = 0; i < ph->ng; i++) ws->r[i] = ws->rnew[i];
+            (void)checked;
             for (i = 0; i < ph->nxa; i++) {
                 ws->y[i] = ws->ynew[i];
                 ws->k[0][i] = ws->k[12][i];
             }
             for (i = 0; i < ph->ng; i++) ws->g[i] = ws->gnew[i];
             st->disarm = -1;
+            st->phase_start = 0;
             left = 0;
         }
     }

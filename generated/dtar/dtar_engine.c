@@ -258,8 +258,8 @@ typedef struct {
 static const phase_info PHASES[DTAR_N_PHASES] = {
     { 2, 2, 0, 0, -1, 1, 0, 1,
       dtar_e_rotation_f, dtar_e_rotation_fg, FULL_ONLY(dtar_e_rotation_jac), dtar_e_rotation_guards,
-      FULL_ONLY(dtar_e_rotation_times), NULL,
-      FULL_ONLY(dtar_e_rotation_mass), dtar_e_rotation_pre, FULL_ONLY(dtar_e_rotation_rates),
+      dtar_e_rotation_times, NULL,
+      FULL_ONLY(dtar_e_rotation_mass), dtar_e_rotation_pre, dtar_e_rotation_rates,
       { -1 } }
 };
 
@@ -930,6 +930,8 @@ int dtar_rt_init(dtar_rt_state* st, int phase, const casadi_real* x, const casad
     st->last_guard = -1;
     st->n_events = 0;
     st->periods = 0;
+    st->n_dense = st->n_probes = 0;
+    st->phase_start = 1;
     st->outcome = DTAR_COMPLETED;
     if (phase < 0 || phase >= DTAR_N_PHASES || !all_finite(x, PHASES[phase].nx) || !params_valid(p, 1)) {
         st->phase = 0;
@@ -950,10 +952,14 @@ static void rt_add_time(dtar_rt_state* st, casadi_real d) {
 }
 
 /* the real-time stepper enters phase st->phase at ws->y: [p; pre(p)], the
- * guards there (a disarmed one moved off its surface), an at-entry outcome, k[0] = f(y) */
-static int rt_enter(dtar_rt_state* st, dtar_workspace* ws, const dtar_options* opt) {
+ * guards there (a disarmed one moved off its surface), an at-entry outcome, k[0] = f(y), the
+ * active guards (ws->active: all but the section-only ones) and their rates (ws->r); at a phase's
+ * first state (st->phase_start) *across gets the local index of a guard at rest on its surface
+ * whose rate turns across it (starts_across), else -1 */
+static int rt_enter(dtar_rt_state* st, dtar_workspace* ws, const dtar_options* opt, int* across) {
     const phase_info* ph;
     int i, entries;
+    *across = -1;
     /* a guard that fires at entry (a stick mode entered outside the cone) switches the mode at
      * once; the derived modes it leads to have no such guard, so two entries suffice */
     for (entries = 0; entries < 2; entries++) {
@@ -973,38 +979,41 @@ static int rt_enter(dtar_rt_state* st, dtar_workspace* ws, const dtar_options* o
 int dtar_rt_advance(dtar_rt_state* st, dtar_workspace* ws, casadi_real dt, int substeps,
                           int max_events, const dtar_options* opt) {
     casadi_real h, left = 0;
-    int k = 0, i, resets = 0;
+    int k = 0, i, resets = 0, across = -1;
     ws->n_rhs = ws->n_steps = ws->n_rejected = 0;
     st->n_events = 0;
+    st->n_dense = st->n_probes = 0;
     st->last_guard = -1;
     if (st->outcome != DTAR_COMPLETED) return st->outcome;
     h = isfinite(dt) && substeps >= 1 ? dt / (casadi_real)substeps : 0;
     if (!(dt > 0) || !(h > 0) || max_events < 0) return st->outcome = DTAR_INVALID_INPUT;
     for (i = 0; i < DTAR_NXA_MAX; i++) ws->y[i] = st->x[i];
-    if (rt_enter(st, ws, opt) != DTAR_COMPLETED) return st->outcome;
+    if (rt_enter(st, ws, opt, &across) != DTAR_COMPLETED) return st->outcome;
     for (k = 0; k < substeps; k++) {
-        /* one step of the grid, split at its events: each reset adds the step that finishes it */
+        /* one step of the grid, split at its events: each reset adds the step that finishes it
+         * (a guard that crosses as its phase begins is an event there, before any step) */
         left = h;
-        while (left > 0) {
+        while (left > 0 || across >= 0) {
             const phase_info* ph = &PHASES[st->phase];
             casadi_real best = -1;
-            int which = -1, prepared = 0;
-            ws->n_steps++;
-            rk_step(ws, ph, ws->y, left, ws->ynew, opt, 0);
-            if (!all_finite(ws->ynew, ph->nxa)) {
-                st->outcome = DTAR_INTEGRATION_FAILED;
-                goto stop;
-            }
+            int which = -1, checked = 0;
+                ws->n_steps++;
+                rk_step(ws, ph, ws->y, left, ws->ynew, opt, 0);
+                if (!all_finite(ws->ynew, ph->nxa)) {
+                    st->outcome = DTAR_INTEGRATION_FAILED;
+                    goto stop;
+                }
             (void)best;
             (void)which;
-            (void)prepared;
             (void)resets;
+            (void)checked;
             for (i = 0; i < ph->nxa; i++) {
                 ws->y[i] = ws->ynew[i];
                 ws->k[0][i] = ws->k[12][i];
             }
             for (i = 0; i < ph->ng; i++) ws->g[i] = ws->gnew[i];
             st->disarm = -1;
+            st->phase_start = 0;
             left = 0;
         }
     }

@@ -58,7 +58,7 @@ extern "C" {
 #define RIMLESS_WHEEL_N_OUTCOMES 12
 /* CasADi call buffers: the largest of the functions a build calls */
 #ifdef RIMLESS_WHEEL_RT_ONLY
-#define RIMLESS_WHEEL_SZ_ARG 2
+#define RIMLESS_WHEEL_SZ_ARG 3
 #define RIMLESS_WHEEL_SZ_RES 2
 #define RIMLESS_WHEEL_SZ_IW 1
 #define RIMLESS_WHEEL_SZ_W 17
@@ -151,6 +151,13 @@ typedef struct {
     /* right-hand side evaluations, accepted and rejected steps of the last call (reset by every
      * call, so bounded by one call's work; 64 bits, so no limit of the options can overflow them) */
     unsigned long long n_steps, n_rejected, n_rhs;
+    /* guard rates dg/dt at the start and the end of the step, and at a point inside it, with the
+     * state's rate there (the graze check: a guard that crosses zero and comes back inside one
+     * step), and a guard's gradient (a guard at rest on its surface at a phase start) */
+    casadi_real r[RIMLESS_WHEEL_NG_MAX], rnew[RIMLESS_WHEEL_NG_MAX], rtmp[RIMLESS_WHEEL_NG_MAX];
+    casadi_real ftmp[RIMLESS_WHEEL_NXA_MAX];
+    casadi_real dg[RIMLESS_WHEEL_NX_MAX];
+    int active[RIMLESS_WHEEL_NG_MAX];          /* the real-time stepper's watched guards of its phase */
 #ifndef RIMLESS_WHEEL_RT_ONLY
     casadi_real nt[2];
     /* variational equations: Phi = dx/ds (nx x ns, column-major) */
@@ -160,12 +167,7 @@ typedef struct {
     casadi_real Kphi[12][RIMLESS_WHEEL_NX_MAX * RIMLESS_WHEEL_NS_MAX];
     casadi_real jac[RIMLESS_WHEEL_NX_MAX * RIMLESS_WHEEL_NX_MAX];
     casadi_real jac2[RIMLESS_WHEEL_NX_MAX * RIMLESS_WHEEL_NX_MAX];
-    casadi_real dg[RIMLESS_WHEEL_NX_MAX];
     casadi_real mass[3 * 3];
-    /* guard rates dg/dt at the start and the end of the step, and at a point inside it (the
-     * graze check: a guard that crosses zero and comes back inside one step) */
-    casadi_real r[RIMLESS_WHEEL_NG_MAX], rnew[RIMLESS_WHEEL_NG_MAX], rtmp[RIMLESS_WHEEL_NG_MAX];
-    casadi_real ftmp[RIMLESS_WHEEL_NXA_MAX];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -195,6 +197,11 @@ typedef struct {
     int last_guard;           /* guard of the last event located in the last advance, -1 none */
     int n_events;             /* events located in the last advance (resets and the final one) */
     unsigned long long periods;    /* advances that completed since rt_init (64 bits: no wrap) */
+    /* the last advance's work besides its steps (see RIMLESS_WHEEL_RT_MAX_RHS): dense outputs prepared
+     * (a step with a crossing or a suspected graze, at most one a step) and probes of a guard at
+     * rest on its surface at a phase start (4 right-hand sides each) */
+    int n_dense, n_probes;
+    int phase_start;          /* x is its phase's first state (rt_init, a reset): guards at rest are probed */
 } rimless_wheel_rt_state;
 
 extern const char* const rimless_wheel_outcome_names[RIMLESS_WHEEL_N_OUTCOMES];
@@ -269,20 +276,30 @@ int rimless_wheel_rt_init(rimless_wheel_rt_state* st, int phase, const casadi_re
  * locating the events on the steps' dense output (guards with their directions, resets,
  * outcomes; section-only guards, timeouts, the friction cone and the mass-matrix check are left
  * out) and finishing the step an event splits, so the state is at t + dt when it returns
- * completed. At most max_events resets a call: one more event ends the run as too_many_events
- * at that event (st->t, st->x before it; st->last_guard its guard); a guard with an outcome ends
- * it with that outcome; bad dt, substeps or max_events give invalid_input. Every outcome but
- * completed is sticky (rt_init starts again). Right-hand sides a call, at most
- * RIMLESS_WHEEL_RT_MAX_RHS(substeps, max_events); RIMLESS_WHEEL_RT_MAX_GUARD_EVALS guard-function
- * evaluations per located event. Returns st->outcome. */
+ * completed. No event is missed inside a step (as the map and simulate calls): a guard whose
+ * values and rates at a step's ends say it may have crossed zero and come back (from either
+ * side) has its extremum checked on the dense output, and a guard at rest on its surface as its
+ * phase begins whose rate turns across it crosses there. At most max_events resets a call: one
+ * more event ends the run as too_many_events at that event (st->t, st->x before it;
+ * st->last_guard its guard); a guard with an outcome ends it with that outcome; bad dt, substeps
+ * or max_events give invalid_input. Every outcome but completed is sticky (rt_init starts again).
+ * Right-hand sides a call, at most RIMLESS_WHEEL_RT_MAX_RHS(substeps, max_events); per step at most
+ * RIMLESS_WHEEL_RT_MAX_GUARD_EVALS guard-function and RIMLESS_WHEEL_RT_MAX_RATE_EVALS guard-rate
+ * evaluations. Returns st->outcome. */
 int rimless_wheel_rt_advance(rimless_wheel_rt_state* st, rimless_wheel_workspace* ws, casadi_real dt, int substeps,
                           int max_events, const rimless_wheel_options* opt);
 /* the worst case of one rt_advance call: 1 (f at the start) + 12 per step (11 stages and f at
  * the step's end, with the guards) over substeps + max_events steps (each reset adds the step
- * that finishes the split one), 3 (dense output) per located event (max_events + 1) and 1 per
- * reset (f after it) */
-#define RIMLESS_WHEEL_RT_MAX_RHS(substeps, max_events) (1 + 12 * (substeps) + 16 * (max_events) + 3)
-#define RIMLESS_WHEEL_RT_MAX_GUARD_EVALS (40 * RIMLESS_WHEEL_NG_MAX)
+ * that finishes the split one), 3 per dense output (at most one a step), 4 per probe of a guard
+ * at rest on its surface (at most one at the start and one after each reset) and 1 per reset (f
+ * after it). Exactly, a call with n steps, d dense outputs (st->n_dense), q probes (st->n_probes)
+ * and e resets: 1 + 12 n + 3 d + 4 q + e */
+#define RIMLESS_WHEEL_RT_MAX_RHS(substeps, max_events) \
+    (1 + 15 * ((substeps) + (max_events)) + 4 * (1 + (max_events)) + (max_events))
+/* per step and guard: 40 to locate a crossing, or for a suspected graze 40 to find its extremum
+ * (with a rate each) and 40 to locate its crossing; one more rate at each step's end */
+#define RIMLESS_WHEEL_RT_MAX_GUARD_EVALS (80 * RIMLESS_WHEEL_NG_MAX)
+#define RIMLESS_WHEEL_RT_MAX_RATE_EVALS (1 + 40 * RIMLESS_WHEEL_NG_MAX)
 
 #ifdef __cplusplus
 }
