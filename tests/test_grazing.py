@@ -130,3 +130,98 @@ def test_a_slip_that_stops_inside_the_first_step_is_caught_by_every_integration(
     assert outcome == "completed" and events == want
     for name, r in runs.items():
         assert np.max(np.abs(sec.diff(r.s, image))) < 1e-7, name
+
+
+def _rt(eng, header):
+    """rt_init and rt_advance of an engine through ctypes, with its rt_state type."""
+    import ctypes as C
+
+    from test_firmware import rt_state_type
+    RtState = rt_state_type(eng, header)
+    name = eng.model.name
+    rt_init, rt_advance = getattr(eng.lib, f"{name}_rt_init"), getattr(eng.lib, f"{name}_rt_advance")
+    rt_init.argtypes = [C.POINTER(RtState), C.c_int, C.POINTER(C.c_double), C.POINTER(C.c_double)]
+    rt_advance.argtypes = [C.POINTER(RtState), C.c_void_p, C.c_double, C.c_int, C.c_int, C.c_void_p]
+    opt, ws = eng.options(), eng.workspace()
+
+    def run(phase, x0, p, dt, substeps, max_events=0):
+        st = RtState()
+        assert rt_init(C.byref(st), eng.phases.index(phase), (C.c_double * len(x0))(*x0),
+                       (C.c_double * len(p))(*p)) == 0
+        rc = rt_advance(C.byref(st), ws, dt, substeps, max_events, C.byref(opt))
+        return st, eng.outcomes[rc], eng.counters(ws)
+    return run
+
+
+def test_the_real_time_stepper_catches_the_ceiling_touched_for_1e_6_of_a_step(tmp_path):
+    """The exported real-time stepper (rt_advance through ctypes) on tests/specs/ceiling.toml: one
+    grid step of T / 12 holds the dip of 1e-6 of a step, both its ends far below the ceiling; the
+    stepper stops with touched_ceiling at the parabola's first root t = (v0 - sqrt(2 g eps)) / g,
+    on the ceiling, with exactly 1 + 12 + 3 right-hand sides (the step and its dense output: the
+    rates inside the step come from the dense output). Over two steps a period the same. A throw
+    eps short of the ceiling completes the period with no event, its graze checked on the same
+    dense output and found short of zero."""
+    import io
+
+    import numpy as np
+    from climb.modelgen.emit import write_spec
+    from climb.planner.sim.engine import load_engine
+    from climb.planner.sim.model import load_model
+    from conftest import ROOT
+    write_spec(ROOT / "tests" / "specs" / "ceiling.toml", tmp_path, log=io.StringIO())
+    m = load_model(tmp_path / "ceiling")
+    g, T, H = 9.81, 12.0, 1.0
+    p = m.with_params({"g": g, "T": T, "H": H})
+    h = T / 12
+    eps = g * (1e-6 * h) ** 2 / 8
+    v0 = np.sqrt(2 * g * (H + eps))
+    t_cross = (v0 - np.sqrt(2 * g * eps)) / g
+    eng = load_engine(m)
+    assert eng is not None
+    run = _rt(eng, tmp_path / "ceiling" / "ceiling_engine.h")
+    for dt, substeps in ((h, 1), (2 * h, 2)):
+        st, outcome, c = run("flight", [0.0, 0.0, 0.0, v0], p, dt, substeps)
+        assert outcome == "touched_ceiling" and st.n_events == 1, (outcome, dt)
+        assert st.t == pytest.approx(t_cross, abs=1e-9) and st.x[1] == pytest.approx(H, abs=1e-9)
+        assert st.x[3] == pytest.approx(np.sqrt(2 * g * eps), abs=1e-9)
+        assert (c["steps"], st.n_dense, st.n_probes) == (1, 1, 0) and c["rhs"] == 1 + 12 + 3
+    v_short = np.sqrt(2 * g * (H - eps))
+    st, outcome, c = run("flight", [0.0, 0.0, 0.0, v_short], p, h, 1)
+    assert outcome == "completed" and st.n_events == 0 and st.t == pytest.approx(h, abs=1e-15)
+    assert st.x[1] == pytest.approx(v_short * h - g * h * h / 2, abs=1e-12)
+    assert (c["steps"], st.n_dense, st.n_probes) == (1, 1, 0) and c["rhs"] == 1 + 12 + 3
+
+
+def test_the_real_time_stepper_probes_a_tip_at_rest_on_the_wall_as_its_flight_begins():
+    """The DSAC's tip on the take-off wall at rest (fall_back's guard -d_wall - x exactly 0, x_dot
+    = 0), released with theta_dot = -2.4 rad/s at the motor phases tau = 1.5 and 3.5: the sign of
+    the model's own x_ddot at that state says whether the tip is pushed into the wall. Into it, rt_advance ends as
+    fell_back_to_takeoff_wall at t = 0 with no step (1 + 4 right-hand sides: f and the probe), as
+    the compiled map's simulate does; away from it the probe finds nothing and the period
+    completes with the tip off the wall."""
+    import numpy as np
+    from climb.planner.sim.engine import load_engine
+    from conftest import ROOT, model
+    m = model("dsac")
+    p = m.with_params({"I1": 1e-3, "omega": 10.0})
+    d = float(p[m.param_index("d_wall")])
+    eng = load_engine(m)
+    assert eng is not None
+    run = _rt(eng, ROOT / "generated" / "dsac" / "dsac_engine.h")
+    rhs = m.f("flight_rhs")
+    seen = set()
+    for tau in (1.5, 3.5):
+        x0 = np.array([-d, 0.0, 0.47, 0.0, 0.0, -2.4, tau])
+        x_ddot = float(np.array(rhs(x0, p)).ravel()[3])
+        into_wall = x_ddot < 0
+        seen.add(into_wall)
+        st, outcome, c = run("flight", x0, p, 1e-3, 1, 2)
+        engine_outcome = eng.simulate("flight", x0, p, max_events=1)[0]
+        assert st.n_probes == 1
+        if into_wall:
+            assert outcome == engine_outcome == "fell_back_to_takeoff_wall", (outcome, engine_outcome)
+            assert st.t == 0.0 and st.x[0] == -d and (c["steps"], c["rhs"], st.n_events) == (0, 1 + 4, 1)
+        else:
+            assert outcome == "completed" and st.t == pytest.approx(1e-3, abs=1e-15) and st.x[0] > -d
+            assert c["rhs"] == 1 + 12 * c["steps"] + 3 * st.n_dense + 4 and st.n_events == 0
+    assert seen == {True, False}
