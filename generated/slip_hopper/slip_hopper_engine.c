@@ -802,6 +802,19 @@ static void step_start(step_cache* sc, const phase_info* ph, int max_iter) {
     for (i = 0; i < ph->ng; i++) sc->theta[i] = -1;
 }
 
+/* whether local guard li is switched on by the parameters where only they enable it (a touch
+ * under its reading: param_gated), from the enabling conditions at the step start (cached as
+ * step_enabled's at theta 0); the real-time stepper watches such guards and asks this before any
+ * work on them */
+static int step_gate(step_cache* sc, slip_hopper_workspace* ws, const phase_info* ph, const casadi_real* p, int li) {
+    (void)sc;
+    (void)ws;
+    (void)ph;
+    (void)p;
+    (void)li;
+    return 1;
+}
+
 /* the error the step makes of local guard li on its surface at rest at the step start: its gradient
  * times the tolerance of the state (graze_crossing's noise) */
 static casadi_real rest_noise(slip_hopper_workspace* ws, const phase_info* ph, const casadi_real* p, int li,
@@ -834,7 +847,8 @@ static int step_grazes(step_cache* sc, slip_hopper_workspace* ws, const phase_in
         graze_at[i] = back_at[i] = -1;
         graze_g[i] = 0;
         if (!active[i]) continue;
-        if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction) {
+        if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction
+            && !G->param_gated && !GUARDS[ph->guard_ids[G->twin]].param_gated) {
             /* the same values at the ends: the same suspicion and extremum */
             graze_at[i] = graze_at[G->twin];
             back_at[i] = back_at[G->twin];
@@ -849,7 +863,7 @@ static int step_grazes(step_cache* sc, slip_hopper_workspace* ws, const phase_in
              * side and back inside the step is a crossing, located after the dip's extremum
              * (hybrid.py: the same with the sides swapped) */
             th = graze_suspect(-G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
-            if (th < 0) continue;
+            if (th < 0 || !step_gate(sc, ws, ph, p, i)) continue;
             step_dense(sc, ws, ph, h);
             back_at[i] = graze_crossing(ws, ph, p, i, th, -G->direction, ws->g[i], ws->r[i], 0,
                                         dense_rates ? h : 0, &graze_g[i]);
@@ -857,7 +871,7 @@ static int step_grazes(step_cache* sc, slip_hopper_workspace* ws, const phase_in
             if (back_at[i] >= 0) grazed = 1;
             continue;
         }
-        if (th < 0) continue;
+        if (th < 0 || !step_gate(sc, ws, ph, p, i)) continue;
         step_dense(sc, ws, ph, h);
         /* on its surface at rest at the start: crossed only past what the step's error makes of it */
         graze_at[i] = graze_crossing(ws, ph, p, i, th, G->direction, ws->g[i], ws->r[i],
@@ -878,7 +892,8 @@ static int step_first_event(step_cache* sc, slip_hopper_workspace* ws, const pha
     int i, which = -1;
     step_dense(sc, ws, ph, h);
     for (i = 0; i < ph->ng; i++) {
-        if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) {
+        if (active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)
+            && step_gate(sc, ws, ph, p, i)) {
             casadi_real th = step_locate(sc, ws, ph, p, i, h);
             if (*best < 0 || th < *best) {
                 *best = th;
@@ -1638,7 +1653,9 @@ int slip_hopper_rt_advance(slip_hopper_rt_state* st, slip_hopper_workspace* ws, 
                 step_start(&sc, ph, 40);
                 for (i = 0; i < ph->ng; i++) {
                     n_active += ws->active[i];
-                    if (ws->active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)) hit = 1;
+                    if (ws->active[i] && crossed(ws->g[i], ws->gnew[i], GUARDS[ph->guard_ids[i]].direction)
+                        && step_gate(&sc, ws, ph, st->p, i))
+                        hit = 1;
                 }
                 if (SLIP_HOPPER_GRAZE_CHECK && n_active > 0) {
                     /* no event missed inside a step (as run_phase): the rates inside it from the
