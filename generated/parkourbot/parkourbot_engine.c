@@ -1237,7 +1237,7 @@ static phase_end run_phase(parkourbot_workspace* ws, const parkourbot_options* o
         if (PARKOURBOT_GRAZE_CHECK && n_active > 0)
             grazed = step_grazes(&sc, ws, ph, p, active, h, opt, 0, graze_at, back_at, graze_g);
         else
-            for (i = 0; i < ph->ng; i++) graze_at[i] = back_at[i] = -1;
+            for (i = 0; i < ph->ng; i++) graze_at[i] = back_at[i] = graze_g[i] = -1;
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
             fric = 1;
         if (hit >= 0 || grazed || fric) {
@@ -1827,6 +1827,8 @@ int parkourbot_rt_advance(parkourbot_rt_state* st, parkourbot_workspace* ws, cas
                      * dense output, so the check costs no right-hand side beyond the dense output's */
                     grazed = step_grazes(&sc, ws, ph, st->p, ws->active, left, opt, 1, graze_at, back_at, graze_g);
                     checked = 1;
+                } else {
+                    for (i = 0; i < ph->ng; i++) graze_at[i] = back_at[i] = graze_g[i] = -1;
                 }
                 /* the dense output once a step: guards on one surface (a family's copies with their
                  * enabling conditions) cross together, located once */

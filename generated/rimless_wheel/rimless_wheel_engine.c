@@ -1088,7 +1088,7 @@ static phase_end run_phase(rimless_wheel_workspace* ws, const rimless_wheel_opti
         if (RIMLESS_WHEEL_GRAZE_CHECK && n_active > 0)
             grazed = step_grazes(&sc, ws, ph, p, active, h, opt, 0, graze_at, back_at, graze_g);
         else
-            for (i = 0; i < ph->ng; i++) graze_at[i] = back_at[i] = -1;
+            for (i = 0; i < ph->ng; i++) graze_at[i] = back_at[i] = graze_g[i] = -1;
         if (opt->friction >= 0 && ph->contact != NULL && friction_violation(ws, ph, ws->ynew, p, opt->friction) > 0)
             fric = 1;
         if (hit >= 0 || grazed || fric) {
@@ -1647,6 +1647,8 @@ int rimless_wheel_rt_advance(rimless_wheel_rt_state* st, rimless_wheel_workspace
                      * dense output, so the check costs no right-hand side beyond the dense output's */
                     grazed = step_grazes(&sc, ws, ph, st->p, ws->active, left, opt, 1, graze_at, back_at, graze_g);
                     checked = 1;
+                } else {
+                    for (i = 0; i < ph->ng; i++) graze_at[i] = back_at[i] = graze_g[i] = -1;
                 }
                 /* the dense output once a step: guards on one surface (a family's copies with their
                  * enabling conditions) cross together, located once */
