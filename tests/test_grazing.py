@@ -225,3 +225,43 @@ def test_the_real_time_stepper_probes_a_tip_at_rest_on_the_wall_as_its_flight_be
             assert outcome == "completed" and st.t == pytest.approx(1e-3, abs=1e-15) and st.x[0] > -d
             assert c["rhs"] == 1 + 12 * c["steps"] + 3 * st.n_dense + 4 and st.n_events == 0
     assert seen == {True, False}
+
+
+def test_the_real_time_stepper_catches_a_slip_that_stops_inside_its_first_step():
+    """The slip of test_a_slip_that_stops_inside_the_first_step (DSAC, mu_wall = 0.8): rt_advance
+    from the slip's first state (v_t = 0, its stop guard on its surface: it must leave before it
+    fires) over one step of 9 to 40 ms. v_t dips to the near side and is back on the far side at
+    the step's end, so the ends' signs see nothing; the far-side check stops the run (max_events =
+    0) at stance_slip_neg_sticks where scipy's DOP853 solve of the same mode (rtol 1e-12) has the
+    guard's root, t = 8.265 ms, to 1e-9 s, with 1 + 12 + 3 right-hand sides. A 5 ms step ends
+    before the stop: completed."""
+    import numpy as np
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
+
+    from climb.planner.planning.chart import Chart
+    from climb.planner.sim.engine import load_engine
+    from climb.planner.sim.poincare import Section, poincare_map
+    from conftest import ROOT, model
+    m = model("dsac")
+    p = m.with_params({"I1": 1e-3, "omega": 10.0, "mu_wall": 0.8})
+    s = Chart(m, "release_sliding").lift(np.array([[0.525, -2.55, 0.1875]]), p)[0]
+    events = poincare_map(m, Section(m, "release_sliding"), s, p, record=True).trajectory.events
+    [begins] = [e for e in events if e.guard == "stance_slip_neg_begins"]
+    x = np.asarray(begins.x_plus, float)
+    f, guard = m.f("stance_slip_neg_rhs"), m.f("guard_stance_slip_neg_sticks")
+    sol = solve_ivp(lambda t, y: np.array(f(y, p)).ravel(), (0, 0.04), x, method="DOP853", rtol=1e-12,
+                    atol=1e-12, dense_output=True)
+    g = lambda t: float(np.array(guard(sol.sol(t), p)).ravel()[0])
+    assert g(0.0) == 0.0 and g(0.004) < 0 < g(0.009)          # starts on it, dips, is back by 9 ms
+    t_stop = brentq(g, 0.004, 0.009, xtol=1e-15)
+    eng = load_engine(m)
+    assert eng is not None
+    run = _rt(eng, ROOT / "generated" / "dsac" / "dsac_engine.h")
+    for dt in (0.009, 0.01, 0.02, 0.04):
+        st, outcome, c = run("stance_slip_neg", x, p, dt, 1, 0)
+        assert outcome == "too_many_events" and eng.guards[st.last_guard] == "stance_slip_neg_sticks", (dt, outcome)
+        assert abs(st.t - t_stop) < 1e-9, (dt, st.t, t_stop)
+        assert (c["steps"], st.n_dense, c["rhs"]) == (1, 1, 1 + 12 + 3)
+    st, outcome, _c = run("stance_slip_neg", x, p, 0.005, 1, 0)
+    assert outcome == "completed" and st.n_events == 0
