@@ -753,9 +753,9 @@ static int starts_across(rimless_wheel_workspace* ws, const phase_info* ph, cons
     return -1;
 }
 
-/* what one accepted step (of run_phase or of the real-time stepper) has worked out on its dense output, so that no step prepares
- * it twice, locates one surface twice (a derived mode's copies of a guard) or evaluates the
- * enabling conditions twice at one point */
+/* what one accepted step (of run_phase or of the real-time stepper) has worked out on its dense
+ * output, so that no step prepares it twice, locates one surface twice (a derived mode's copies of
+ * a guard) or evaluates the enabling conditions twice at one point */
 typedef struct {
     int dense_ready;
     int max_iter;                         /* of each location (Illinois) */
@@ -819,8 +819,8 @@ static casadi_real rest_noise(rimless_wheel_workspace* ws, const phase_info* ph,
  * past zero before the guard's extremum: a dip from the pre-crossing side) or back_at (after the
  * extremum of a dip from the far side: a guard that must leave its surface first) with the guard's
  * value there in graze_g, -1 where none (as hybrid.py's graze_suspect and _graze_crossing); a twin
- * (a derived mode's copy of one surface) takes its twin's. Returns whether any was found. h_rate > 0:
- * the rates inside the step from the dense output (graze_crossing). */
+ * (a derived mode's copy of one surface) takes its twin's. Returns whether any was found. With
+ * dense_rates (the real-time stepper) the rates inside the step come from the dense output. */
 static int step_grazes(step_cache* sc, rimless_wheel_workspace* ws, const phase_info* ph, const casadi_real* p,
                        const int* active, casadi_real h, const rimless_wheel_options* opt, int dense_rates,
                        casadi_real* graze_at, casadi_real* back_at, casadi_real* graze_g) {
