@@ -227,8 +227,13 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
         # the first guard of the phase with the same expression (a derived mode's copies of one
         # surface): its values are this one's, so a step locates the surface once
         twin = next(k for k, gg in enumerate(same_phase) if desc["guards"][gg]["expr"] == gd["expr"])
+        tw = same_phase[twin]
+        # ... and its graze check is its twin's when both fire from the same side and neither waits
+        # for a parameter gate (the same values and rates at a step's ends)
+        graze_twin = twin < local and int(desc["guards"][tw]["direction"]) == int(gd["direction"]) \
+            and g not in gated and tw not in gated
         g_ctx.append({"name": g, "NAME": _c_ident(g), "index": gi, "phase": phases.index(gd["phase"]),
-                      "local": local, "twin": twin, "direction": int(gd["direction"]),
+                      "local": local, "twin": twin, "graze_twin": graze_twin, "direction": int(gd["direction"]),
                       "next": -1 if gd["next"] is None else phases.index(gd["next"]),
                       "outcome": -1 if gd["outcome"] is None else oc(gd["outcome"]),
                       "at_entry": -1 if not gd.get("at_entry") else -2 if gd["at_entry"] == "fire" else -3 if gd["at_entry"] == "leave_first" \

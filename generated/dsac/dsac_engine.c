@@ -294,6 +294,8 @@ typedef struct {
     int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
     int twin;        /* local index of the phase's first guard with the same expression (itself when none):
                       * a derived mode's copies of one surface share its values, so a step locates it once */
+    int graze_twin;  /* the twin is an earlier guard firing from the same side, neither parameter-gated:
+                      * this guard's graze check is the twin's */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -304,143 +306,143 @@ typedef struct {
 
 static const guard_info GUARDS[DSAC_N_GUARDS] = {
     { 0, 0, -1, -1, 3, -2, 0,
-      dsac_e_guard_body_touches_far_wall_in_flight_jac, NULL, NULL, 0, 1, 0 },  /* body_touches_far_wall_in_flight */
+      dsac_e_guard_body_touches_far_wall_in_flight_jac, NULL, NULL, 0, 1, 0, 0 },  /* body_touches_far_wall_in_flight */
     { 4, 0, -1, -1, 3, -2, 0,
-      dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac, NULL, NULL, 1, 1, 0 },  /* body_touches_far_wall_in_flight_bounced */
+      dsac_e_guard_body_touches_far_wall_in_flight_bounced_jac, NULL, NULL, 1, 1, 0, 0 },  /* body_touches_far_wall_in_flight_bounced */
     { 1, 0, -1, -1, 3, -2, 0,
-      dsac_e_guard_body_touches_far_wall_in_stance_jac, NULL, NULL, 2, 1, 0 },  /* body_touches_far_wall_in_stance */
+      dsac_e_guard_body_touches_far_wall_in_stance_jac, NULL, NULL, 2, 1, 0, 0 },  /* body_touches_far_wall_in_stance */
     { 3, 0, -1, -1, 3, -2, 0,
-      dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac, NULL, NULL, 3, 1, 0 },  /* body_touches_far_wall_in_stance_slip_neg */
+      dsac_e_guard_body_touches_far_wall_in_stance_slip_neg_jac, NULL, NULL, 3, 1, 0, 0 },  /* body_touches_far_wall_in_stance_slip_neg */
     { 2, 0, -1, -1, 3, -2, 0,
-      dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac, NULL, NULL, 4, 1, 0 },  /* body_touches_far_wall_in_stance_slip_pos */
+      dsac_e_guard_body_touches_far_wall_in_stance_slip_pos_jac, NULL, NULL, 4, 1, 0, 0 },  /* body_touches_far_wall_in_stance_slip_pos */
     { 0, 1, -1, -1, 4, -2, 0,
-      dsac_e_guard_body_touches_takeoff_wall_in_flight_jac, NULL, NULL, 5, 1, 1 },  /* body_touches_takeoff_wall_in_flight */
+      dsac_e_guard_body_touches_takeoff_wall_in_flight_jac, NULL, NULL, 5, 1, 1, 0 },  /* body_touches_takeoff_wall_in_flight */
     { 4, 1, -1, -1, 4, -2, 0,
-      dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac, NULL, NULL, 6, 1, 1 },  /* body_touches_takeoff_wall_in_flight_bounced */
+      dsac_e_guard_body_touches_takeoff_wall_in_flight_bounced_jac, NULL, NULL, 6, 1, 1, 0 },  /* body_touches_takeoff_wall_in_flight_bounced */
     { 1, 1, -1, -1, 4, -2, 0,
-      dsac_e_guard_body_touches_takeoff_wall_in_stance_jac, NULL, NULL, 7, 1, 1 },  /* body_touches_takeoff_wall_in_stance */
+      dsac_e_guard_body_touches_takeoff_wall_in_stance_jac, NULL, NULL, 7, 1, 1, 0 },  /* body_touches_takeoff_wall_in_stance */
     { 3, 1, -1, -1, 4, -2, 0,
-      dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac, NULL, NULL, 8, 1, 1 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
+      dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_neg_jac, NULL, NULL, 8, 1, 1, 0 },  /* body_touches_takeoff_wall_in_stance_slip_neg */
     { 2, 1, -1, -1, 4, -2, 0,
-      dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac, NULL, NULL, 9, 1, 1 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
+      dsac_e_guard_body_touches_takeoff_wall_in_stance_slip_pos_jac, NULL, NULL, 9, 1, 1, 0 },  /* body_touches_takeoff_wall_in_stance_slip_pos */
     { 0, 2, 1, -1, 5, -1, 0,
-      dsac_e_guard_fall_back_jac, NULL, NULL, 10, 0, 2 },  /* fall_back */
+      dsac_e_guard_fall_back_jac, NULL, NULL, 10, 0, 2, 0 },  /* fall_back */
     { 4, 2, 1, -1, 5, -1, 0,
-      dsac_e_guard_fall_back_flight_bounced_jac, NULL, NULL, 10, 0, 2 },  /* fall_back_flight_bounced */
+      dsac_e_guard_fall_back_flight_bounced_jac, NULL, NULL, 10, 0, 2, 0 },  /* fall_back_flight_bounced */
     { 0, 3, -1, -1, 6, -2, 0,
-      dsac_e_guard_hinge_touches_far_wall_in_flight_jac, NULL, NULL, 12, 1, 3 },  /* hinge_touches_far_wall_in_flight */
+      dsac_e_guard_hinge_touches_far_wall_in_flight_jac, NULL, NULL, 12, 1, 3, 0 },  /* hinge_touches_far_wall_in_flight */
     { 4, 3, -1, -1, 6, -2, 0,
-      dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac, NULL, NULL, 13, 1, 3 },  /* hinge_touches_far_wall_in_flight_bounced */
+      dsac_e_guard_hinge_touches_far_wall_in_flight_bounced_jac, NULL, NULL, 13, 1, 3, 0 },  /* hinge_touches_far_wall_in_flight_bounced */
     { 1, 2, -1, -1, 6, -2, 0,
-      dsac_e_guard_hinge_touches_far_wall_in_stance_jac, NULL, NULL, 14, 1, 2 },  /* hinge_touches_far_wall_in_stance */
+      dsac_e_guard_hinge_touches_far_wall_in_stance_jac, NULL, NULL, 14, 1, 2, 0 },  /* hinge_touches_far_wall_in_stance */
     { 3, 2, -1, -1, 6, -2, 0,
-      dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac, NULL, NULL, 15, 1, 2 },  /* hinge_touches_far_wall_in_stance_slip_neg */
+      dsac_e_guard_hinge_touches_far_wall_in_stance_slip_neg_jac, NULL, NULL, 15, 1, 2, 0 },  /* hinge_touches_far_wall_in_stance_slip_neg */
     { 2, 2, -1, -1, 6, -2, 0,
-      dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac, NULL, NULL, 16, 1, 2 },  /* hinge_touches_far_wall_in_stance_slip_pos */
+      dsac_e_guard_hinge_touches_far_wall_in_stance_slip_pos_jac, NULL, NULL, 16, 1, 2, 0 },  /* hinge_touches_far_wall_in_stance_slip_pos */
     { 0, 4, -1, -1, 7, -2, 0,
-      dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac, NULL, NULL, 17, 1, 4 },  /* hinge_touches_takeoff_wall_in_flight */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_flight_jac, NULL, NULL, 17, 1, 4, 0 },  /* hinge_touches_takeoff_wall_in_flight */
     { 4, 4, -1, -1, 7, -2, 0,
-      dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac, NULL, NULL, 18, 1, 4 },  /* hinge_touches_takeoff_wall_in_flight_bounced */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_flight_bounced_jac, NULL, NULL, 18, 1, 4, 0 },  /* hinge_touches_takeoff_wall_in_flight_bounced */
     { 1, 3, -1, -1, 7, -2, 0,
-      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac, NULL, NULL, 19, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_jac, NULL, NULL, 19, 1, 3, 0 },  /* hinge_touches_takeoff_wall_in_stance */
     { 3, 3, -1, -1, 7, -2, 0,
-      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac, NULL, NULL, 20, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_neg_jac, NULL, NULL, 20, 1, 3, 0 },  /* hinge_touches_takeoff_wall_in_stance_slip_neg */
     { 2, 3, -1, -1, 7, -2, 0,
-      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac, NULL, NULL, 21, 1, 3 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
+      dsac_e_guard_hinge_touches_takeoff_wall_in_stance_slip_pos_jac, NULL, NULL, 21, 1, 3, 0 },  /* hinge_touches_takeoff_wall_in_stance_slip_pos */
     { 0, 5, 1, 1, -1, -1, 0,
-      dsac_e_guard_impact_jac, dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 22, 0, 5 },  /* impact */
+      dsac_e_guard_impact_jac, dsac_e_reset_impact, FULL_ONLY(dsac_e_reset_impact_jac), 22, 0, 5, 0 },  /* impact */
     { 0, 6, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_c_neg_jac, dsac_e_reset_impact_bounces_reverse_c_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_neg */
+      dsac_e_guard_impact_bounces_reverse_c_neg_jac, dsac_e_reset_impact_bounces_reverse_c_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_c_neg */
     { 4, 5, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_neg_flight_bounced */
+      dsac_e_guard_impact_bounces_reverse_c_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_neg_flight_bounced_jac), 22, 0, 5, 0 },  /* impact_bounces_reverse_c_neg_flight_bounced */
     { 0, 7, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_c_pos_jac, dsac_e_reset_impact_bounces_reverse_c_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_pos */
+      dsac_e_guard_impact_bounces_reverse_c_pos_jac, dsac_e_reset_impact_bounces_reverse_c_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_c_pos */
     { 4, 6, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_c_pos_flight_bounced */
+      dsac_e_guard_impact_bounces_reverse_c_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_c_pos_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_c_pos_flight_bounced */
     { 0, 8, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_r_neg_jac, dsac_e_reset_impact_bounces_reverse_r_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_neg */
+      dsac_e_guard_impact_bounces_reverse_r_neg_jac, dsac_e_reset_impact_bounces_reverse_r_neg, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_r_neg */
     { 4, 7, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_neg_flight_bounced */
+      dsac_e_guard_impact_bounces_reverse_r_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_neg_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_r_neg_flight_bounced */
     { 0, 9, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_r_pos_jac, dsac_e_reset_impact_bounces_reverse_r_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_pos */
+      dsac_e_guard_impact_bounces_reverse_r_pos_jac, dsac_e_reset_impact_bounces_reverse_r_pos, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_r_pos */
     { 4, 8, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_reverse_r_pos_flight_bounced */
+      dsac_e_guard_impact_bounces_reverse_r_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_reverse_r_pos_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_reverse_r_pos_flight_bounced */
     { 0, 10, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_slide_neg_jac, dsac_e_reset_impact_bounces_slide_neg, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_jac), 22, 0, 5 },  /* impact_bounces_slide_neg */
+      dsac_e_guard_impact_bounces_slide_neg_jac, dsac_e_reset_impact_bounces_slide_neg, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_jac), 22, 0, 5, 1 },  /* impact_bounces_slide_neg */
     { 4, 9, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_slide_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_slide_neg_flight_bounced */
+      dsac_e_guard_impact_bounces_slide_neg_flight_bounced_jac, dsac_e_reset_impact_bounces_slide_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_neg_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_slide_neg_flight_bounced */
     { 0, 11, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_slide_pos_jac, dsac_e_reset_impact_bounces_slide_pos, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_jac), 22, 0, 5 },  /* impact_bounces_slide_pos */
+      dsac_e_guard_impact_bounces_slide_pos_jac, dsac_e_reset_impact_bounces_slide_pos, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_jac), 22, 0, 5, 1 },  /* impact_bounces_slide_pos */
     { 4, 10, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_slide_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_slide_pos_flight_bounced */
+      dsac_e_guard_impact_bounces_slide_pos_flight_bounced_jac, dsac_e_reset_impact_bounces_slide_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_slide_pos_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_slide_pos_flight_bounced */
     { 0, 12, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_stick_c_jac, dsac_e_reset_impact_bounces_stick_c, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_jac), 22, 0, 5 },  /* impact_bounces_stick_c */
+      dsac_e_guard_impact_bounces_stick_c_jac, dsac_e_reset_impact_bounces_stick_c, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_jac), 22, 0, 5, 1 },  /* impact_bounces_stick_c */
     { 4, 11, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac, dsac_e_reset_impact_bounces_stick_c_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_stick_c_flight_bounced */
+      dsac_e_guard_impact_bounces_stick_c_flight_bounced_jac, dsac_e_reset_impact_bounces_stick_c_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_c_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_stick_c_flight_bounced */
     { 0, 13, 1, 4, -1, -1, 0,
-      dsac_e_guard_impact_bounces_stick_r_jac, dsac_e_reset_impact_bounces_stick_r, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_jac), 22, 0, 5 },  /* impact_bounces_stick_r */
+      dsac_e_guard_impact_bounces_stick_r_jac, dsac_e_reset_impact_bounces_stick_r, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_jac), 22, 0, 5, 1 },  /* impact_bounces_stick_r */
     { 4, 12, 1, 0, -1, -1, 0,
-      dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac, dsac_e_reset_impact_bounces_stick_r_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac), 22, 0, 5 },  /* impact_bounces_stick_r_flight_bounced */
+      dsac_e_guard_impact_bounces_stick_r_flight_bounced_jac, dsac_e_reset_impact_bounces_stick_r_flight_bounced, FULL_ONLY(dsac_e_reset_impact_bounces_stick_r_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_bounces_stick_r_flight_bounced */
     { 4, 13, 1, 1, -1, -1, 0,
-      dsac_e_guard_impact_flight_bounced_jac, dsac_e_reset_impact_flight_bounced, FULL_ONLY(dsac_e_reset_impact_flight_bounced_jac), 22, 0, 5 },  /* impact_flight_bounced */
+      dsac_e_guard_impact_flight_bounced_jac, dsac_e_reset_impact_flight_bounced, FULL_ONLY(dsac_e_reset_impact_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_flight_bounced */
     { 0, 14, 1, -1, 8, -1, 0,
-      dsac_e_guard_impact_pulls_jac, NULL, NULL, 22, 0, 5 },  /* impact_pulls */
+      dsac_e_guard_impact_pulls_jac, NULL, NULL, 22, 0, 5, 1 },  /* impact_pulls */
     { 4, 14, 1, -1, 8, -1, 0,
-      dsac_e_guard_impact_pulls_flight_bounced_jac, NULL, NULL, 22, 0, 5 },  /* impact_pulls_flight_bounced */
+      dsac_e_guard_impact_pulls_flight_bounced_jac, NULL, NULL, 22, 0, 5, 1 },  /* impact_pulls_flight_bounced */
     { 0, 15, 1, 3, -1, -1, 0,
-      dsac_e_guard_impact_slip_neg_jac, dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 22, 0, 5 },  /* impact_slip_neg */
+      dsac_e_guard_impact_slip_neg_jac, dsac_e_reset_impact_slip_neg, FULL_ONLY(dsac_e_reset_impact_slip_neg_jac), 22, 0, 5, 1 },  /* impact_slip_neg */
     { 4, 15, 1, 3, -1, -1, 0,
-      dsac_e_guard_impact_slip_neg_flight_bounced_jac, dsac_e_reset_impact_slip_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_neg_flight_bounced */
+      dsac_e_guard_impact_slip_neg_flight_bounced_jac, dsac_e_reset_impact_slip_neg_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_slip_neg_flight_bounced */
     { 0, 16, 1, 2, -1, -1, 0,
-      dsac_e_guard_impact_slip_neg_reverses_jac, dsac_e_reset_impact_slip_neg_reverses, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_jac), 22, 0, 5 },  /* impact_slip_neg_reverses */
+      dsac_e_guard_impact_slip_neg_reverses_jac, dsac_e_reset_impact_slip_neg_reverses, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_jac), 22, 0, 5, 1 },  /* impact_slip_neg_reverses */
     { 4, 16, 1, 2, -1, -1, 0,
-      dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac, dsac_e_reset_impact_slip_neg_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_neg_reverses_flight_bounced */
+      dsac_e_guard_impact_slip_neg_reverses_flight_bounced_jac, dsac_e_reset_impact_slip_neg_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_neg_reverses_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_slip_neg_reverses_flight_bounced */
     { 0, 17, 1, 2, -1, -1, 0,
-      dsac_e_guard_impact_slip_pos_jac, dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 22, 0, 5 },  /* impact_slip_pos */
+      dsac_e_guard_impact_slip_pos_jac, dsac_e_reset_impact_slip_pos, FULL_ONLY(dsac_e_reset_impact_slip_pos_jac), 22, 0, 5, 1 },  /* impact_slip_pos */
     { 4, 17, 1, 2, -1, -1, 0,
-      dsac_e_guard_impact_slip_pos_flight_bounced_jac, dsac_e_reset_impact_slip_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_pos_flight_bounced */
+      dsac_e_guard_impact_slip_pos_flight_bounced_jac, dsac_e_reset_impact_slip_pos_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_slip_pos_flight_bounced */
     { 0, 18, 1, 3, -1, -1, 0,
-      dsac_e_guard_impact_slip_pos_reverses_jac, dsac_e_reset_impact_slip_pos_reverses, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_jac), 22, 0, 5 },  /* impact_slip_pos_reverses */
+      dsac_e_guard_impact_slip_pos_reverses_jac, dsac_e_reset_impact_slip_pos_reverses, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_jac), 22, 0, 5, 1 },  /* impact_slip_pos_reverses */
     { 4, 18, 1, 3, -1, -1, 0,
-      dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac, dsac_e_reset_impact_slip_pos_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac), 22, 0, 5 },  /* impact_slip_pos_reverses_flight_bounced */
+      dsac_e_guard_impact_slip_pos_reverses_flight_bounced_jac, dsac_e_reset_impact_slip_pos_reverses_flight_bounced, FULL_ONLY(dsac_e_reset_impact_slip_pos_reverses_flight_bounced_jac), 22, 0, 5, 1 },  /* impact_slip_pos_reverses_flight_bounced */
     { 1, 4, 1, 1, -1, -1, 1,
-      dsac_e_guard_motor_phase_jac, dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 50, 0, 4 },  /* motor_phase */
+      dsac_e_guard_motor_phase_jac, dsac_e_reset_motor_phase, FULL_ONLY(dsac_e_reset_motor_phase_jac), 50, 0, 4, 0 },  /* motor_phase */
     { 3, 4, 1, 3, -1, -1, 1,
-      dsac_e_guard_motor_phase_stance_slip_neg_jac, dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 50, 0, 4 },  /* motor_phase_stance_slip_neg */
+      dsac_e_guard_motor_phase_stance_slip_neg_jac, dsac_e_reset_motor_phase_stance_slip_neg, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_neg_jac), 50, 0, 4, 0 },  /* motor_phase_stance_slip_neg */
     { 2, 4, 1, 2, -1, -1, 1,
-      dsac_e_guard_motor_phase_stance_slip_pos_jac, dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 50, 0, 4 },  /* motor_phase_stance_slip_pos */
+      dsac_e_guard_motor_phase_stance_slip_pos_jac, dsac_e_reset_motor_phase_stance_slip_pos, FULL_ONLY(dsac_e_reset_motor_phase_stance_slip_pos_jac), 50, 0, 4, 0 },  /* motor_phase_stance_slip_pos */
     { 1, 5, 1, 0, -1, 9, 0,
-      dsac_e_guard_release_jac, dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 53, 0, 5 },  /* release */
+      dsac_e_guard_release_jac, dsac_e_reset_release, FULL_ONLY(dsac_e_reset_release_jac), 53, 0, 5, 0 },  /* release */
     { 3, 5, 1, 0, -1, 9, 0,
-      dsac_e_guard_release_stance_slip_neg_jac, dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 53, 0, 5 },  /* release_stance_slip_neg */
+      dsac_e_guard_release_stance_slip_neg_jac, dsac_e_reset_release_stance_slip_neg, FULL_ONLY(dsac_e_reset_release_stance_slip_neg_jac), 53, 0, 5, 0 },  /* release_stance_slip_neg */
     { 2, 5, 1, 0, -1, 9, 0,
-      dsac_e_guard_release_stance_slip_pos_jac, dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 53, 0, 5 },  /* release_stance_slip_pos */
+      dsac_e_guard_release_stance_slip_pos_jac, dsac_e_reset_release_stance_slip_pos, FULL_ONLY(dsac_e_reset_release_stance_slip_pos_jac), 53, 0, 5, 0 },  /* release_stance_slip_pos */
     { 1, 6, 1, 0, -1, -2, 0,
-      dsac_e_guard_stance_painleve_flight_consistent_jac, dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 53, 1, 6 },  /* stance_painleve_flight_consistent */
+      dsac_e_guard_stance_painleve_flight_consistent_jac, dsac_e_reset_stance_painleve_flight_consistent, FULL_ONLY(dsac_e_reset_stance_painleve_flight_consistent_jac), 53, 1, 6, 0 },  /* stance_painleve_flight_consistent */
     { 1, 7, 1, 3, -1, -2, 0,
-      dsac_e_guard_stance_slip_neg_begins_jac, dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 57, 0, 7 },  /* stance_slip_neg_begins */
+      dsac_e_guard_stance_slip_neg_begins_jac, dsac_e_reset_stance_slip_neg_begins, FULL_ONLY(dsac_e_reset_stance_slip_neg_begins_jac), 57, 0, 7, 0 },  /* stance_slip_neg_begins */
     { 1, 8, 1, -1, 10, -2, 0,
-      dsac_e_guard_stance_slip_neg_painleve_jac, NULL, NULL, 58, 0, 7 },  /* stance_slip_neg_painleve */
+      dsac_e_guard_stance_slip_neg_painleve_jac, NULL, NULL, 58, 0, 7, 1 },  /* stance_slip_neg_painleve */
     { 1, 9, 1, 0, -1, -2, 0,
-      dsac_e_guard_stance_slip_neg_painleve_leaves_jac, dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 53, 0, 7 },  /* stance_slip_neg_painleve_leaves */
+      dsac_e_guard_stance_slip_neg_painleve_leaves_jac, dsac_e_reset_stance_slip_neg_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_neg_painleve_leaves_jac), 53, 0, 7, 1 },  /* stance_slip_neg_painleve_leaves */
     { 3, 6, 1, 2, -1, -3, 0,
-      dsac_e_guard_stance_slip_neg_reverses_jac, dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 60, 0, 6 },  /* stance_slip_neg_reverses */
+      dsac_e_guard_stance_slip_neg_reverses_jac, dsac_e_reset_stance_slip_neg_reverses, FULL_ONLY(dsac_e_reset_stance_slip_neg_reverses_jac), 60, 0, 6, 0 },  /* stance_slip_neg_reverses */
     { 3, 7, 1, 1, -1, -3, 0,
-      dsac_e_guard_stance_slip_neg_sticks_jac, dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 61, 0, 6 },  /* stance_slip_neg_sticks */
+      dsac_e_guard_stance_slip_neg_sticks_jac, dsac_e_reset_stance_slip_neg_sticks, FULL_ONLY(dsac_e_reset_stance_slip_neg_sticks_jac), 61, 0, 6, 1 },  /* stance_slip_neg_sticks */
     { 3, 8, 1, -1, 11, -3, 0,
-      dsac_e_guard_stance_slip_neg_stops_inconsistently_jac, NULL, NULL, 62, 0, 6 },  /* stance_slip_neg_stops_inconsistently */
+      dsac_e_guard_stance_slip_neg_stops_inconsistently_jac, NULL, NULL, 62, 0, 6, 1 },  /* stance_slip_neg_stops_inconsistently */
     { 1, 10, 1, 2, -1, -2, 0,
-      dsac_e_guard_stance_slip_pos_begins_jac, dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 63, 0, 10 },  /* stance_slip_pos_begins */
+      dsac_e_guard_stance_slip_pos_begins_jac, dsac_e_reset_stance_slip_pos_begins, FULL_ONLY(dsac_e_reset_stance_slip_pos_begins_jac), 63, 0, 10, 0 },  /* stance_slip_pos_begins */
     { 1, 11, 1, -1, 10, -2, 0,
-      dsac_e_guard_stance_slip_pos_painleve_jac, NULL, NULL, 64, 0, 10 },  /* stance_slip_pos_painleve */
+      dsac_e_guard_stance_slip_pos_painleve_jac, NULL, NULL, 64, 0, 10, 1 },  /* stance_slip_pos_painleve */
     { 1, 12, 1, 0, -1, -2, 0,
-      dsac_e_guard_stance_slip_pos_painleve_leaves_jac, dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 53, 0, 10 },  /* stance_slip_pos_painleve_leaves */
+      dsac_e_guard_stance_slip_pos_painleve_leaves_jac, dsac_e_reset_stance_slip_pos_painleve_leaves, FULL_ONLY(dsac_e_reset_stance_slip_pos_painleve_leaves_jac), 53, 0, 10, 1 },  /* stance_slip_pos_painleve_leaves */
     { 2, 6, -1, 3, -1, -3, 0,
-      dsac_e_guard_stance_slip_pos_reverses_jac, dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 66, 0, 6 },  /* stance_slip_pos_reverses */
+      dsac_e_guard_stance_slip_pos_reverses_jac, dsac_e_reset_stance_slip_pos_reverses, FULL_ONLY(dsac_e_reset_stance_slip_pos_reverses_jac), 66, 0, 6, 0 },  /* stance_slip_pos_reverses */
     { 2, 7, -1, 1, -1, -3, 0,
-      dsac_e_guard_stance_slip_pos_sticks_jac, dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 67, 0, 6 },  /* stance_slip_pos_sticks */
+      dsac_e_guard_stance_slip_pos_sticks_jac, dsac_e_reset_stance_slip_pos_sticks, FULL_ONLY(dsac_e_reset_stance_slip_pos_sticks_jac), 67, 0, 6, 1 },  /* stance_slip_pos_sticks */
     { 2, 8, -1, -1, 11, -3, 0,
-      dsac_e_guard_stance_slip_pos_stops_inconsistently_jac, NULL, NULL, 68, 0, 6 }  /* stance_slip_pos_stops_inconsistently */
+      dsac_e_guard_stance_slip_pos_stops_inconsistently_jac, NULL, NULL, 68, 0, 6, 1 }  /* stance_slip_pos_stops_inconsistently */
 };
 
 #ifndef DSAC_RT_ONLY
@@ -1119,18 +1121,16 @@ static int step_grazes(step_cache* sc, dsac_workspace* ws, const phase_info* ph,
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
         casadi_real th;
-        graze_at[i] = back_at[i] = -1;
-        graze_g[i] = 0;
-        if (!active[i]) continue;
-        if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction
-            && !G->param_gated && !GUARDS[ph->guard_ids[G->twin]].param_gated) {
+        if (G->graze_twin && active[G->twin]) {
             /* the same values at the ends: the same suspicion and extremum */
             graze_at[i] = graze_at[G->twin];
             back_at[i] = back_at[G->twin];
             graze_g[i] = graze_g[G->twin];
             continue;
         }
-        if (crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
+        graze_at[i] = back_at[i] = -1;
+        graze_g[i] = 0;
+        if (!active[i] || crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
         th = graze_suspect(G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
         if (th < 0 && G->direction != 0 && G->direction * ws->g[i] >= 0 && G->direction * ws->gnew[i] > 0) {
             /* on its far side at both ends (a guard that must leave its surface before it fires:

@@ -273,6 +273,8 @@ typedef struct {
     int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
     int twin;        /* local index of the phase's first guard with the same expression (itself when none):
                       * a derived mode's copies of one surface share its values, so a step locates it once */
+    int graze_twin;  /* the twin is an earlier guard firing from the same side, neither parameter-gated:
+                      * this guard's graze check is the twin's */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -283,13 +285,13 @@ typedef struct {
 
 static const guard_info GUARDS[DSAC_FOURIER_N_GUARDS] = {
     { 0, 0, 1, -1, 3, -1, 0,
-      dsac_fourier_e_guard_fall_back_jac, NULL, NULL, 0, 0, 0 },  /* fall_back */
+      dsac_fourier_e_guard_fall_back_jac, NULL, NULL, 0, 0, 0, 0 },  /* fall_back */
     { 0, 1, 1, 1, -1, -1, 0,
-      dsac_fourier_e_guard_impact_jac, dsac_fourier_e_reset_impact, FULL_ONLY(dsac_fourier_e_reset_impact_jac), 1, 0, 1 },  /* impact */
+      dsac_fourier_e_guard_impact_jac, dsac_fourier_e_reset_impact, FULL_ONLY(dsac_fourier_e_reset_impact_jac), 1, 0, 1, 0 },  /* impact */
     { 1, 0, 1, 1, -1, -1, 1,
-      dsac_fourier_e_guard_motor_phase_jac, dsac_fourier_e_reset_motor_phase, FULL_ONLY(dsac_fourier_e_reset_motor_phase_jac), 2, 0, 0 },  /* motor_phase */
+      dsac_fourier_e_guard_motor_phase_jac, dsac_fourier_e_reset_motor_phase, FULL_ONLY(dsac_fourier_e_reset_motor_phase_jac), 2, 0, 0, 0 },  /* motor_phase */
     { 1, 1, 1, 0, -1, 4, 0,
-      dsac_fourier_e_guard_release_jac, dsac_fourier_e_reset_release, FULL_ONLY(dsac_fourier_e_reset_release_jac), 3, 0, 1 }  /* release */
+      dsac_fourier_e_guard_release_jac, dsac_fourier_e_reset_release, FULL_ONLY(dsac_fourier_e_reset_release_jac), 3, 0, 1, 0 }  /* release */
 };
 
 #ifndef DSAC_FOURIER_RT_ONLY
@@ -863,18 +865,16 @@ static int step_grazes(step_cache* sc, dsac_fourier_workspace* ws, const phase_i
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
         casadi_real th;
-        graze_at[i] = back_at[i] = -1;
-        graze_g[i] = 0;
-        if (!active[i]) continue;
-        if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction
-            && !G->param_gated && !GUARDS[ph->guard_ids[G->twin]].param_gated) {
+        if (G->graze_twin && active[G->twin]) {
             /* the same values at the ends: the same suspicion and extremum */
             graze_at[i] = graze_at[G->twin];
             back_at[i] = back_at[G->twin];
             graze_g[i] = graze_g[G->twin];
             continue;
         }
-        if (crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
+        graze_at[i] = back_at[i] = -1;
+        graze_g[i] = 0;
+        if (!active[i] || crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
         th = graze_suspect(G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
         if (th < 0 && G->direction != 0 && G->direction * ws->g[i] >= 0 && G->direction * ws->gnew[i] > 0) {
             /* on its far side at both ends (a guard that must leave its surface before it fires:

@@ -288,6 +288,8 @@ typedef struct {
     int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
     int twin;        /* local index of the phase's first guard with the same expression (itself when none):
                       * a derived mode's copies of one surface share its values, so a step locates it once */
+    int graze_twin;  /* the twin is an earlier guard firing from the same side, neither parameter-gated:
+                      * this guard's graze check is the twin's */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -298,53 +300,53 @@ typedef struct {
 
 static const guard_info GUARDS[PARKOURBOT_N_GUARDS] = {
     { 1, 0, 1, -1, 3, -1, 0,
-      parkourbot_e_guard_collapse_jac, NULL, NULL, 0, 0, 0 },  /* collapse */
+      parkourbot_e_guard_collapse_jac, NULL, NULL, 0, 0, 0, 0 },  /* collapse */
     { 3, 0, 1, -1, 3, -1, 0,
-      parkourbot_e_guard_collapse_stance_slip_neg_jac, NULL, NULL, 0, 0, 0 },  /* collapse_stance_slip_neg */
+      parkourbot_e_guard_collapse_stance_slip_neg_jac, NULL, NULL, 0, 0, 0, 0 },  /* collapse_stance_slip_neg */
     { 2, 0, 1, -1, 3, -1, 0,
-      parkourbot_e_guard_collapse_stance_slip_pos_jac, NULL, NULL, 0, 0, 0 },  /* collapse_stance_slip_pos */
+      parkourbot_e_guard_collapse_stance_slip_pos_jac, NULL, NULL, 0, 0, 0, 0 },  /* collapse_stance_slip_pos */
     { 0, 0, 1, -1, 4, -1, 0,
-      parkourbot_e_guard_fall_back_jac, NULL, NULL, 3, 0, 0 },  /* fall_back */
+      parkourbot_e_guard_fall_back_jac, NULL, NULL, 3, 0, 0, 0 },  /* fall_back */
     { 1, 1, 1, 0, -1, -1, 0,
-      parkourbot_e_guard_liftoff_jac, parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac), 4, 1, 1 },  /* liftoff */
+      parkourbot_e_guard_liftoff_jac, parkourbot_e_reset_liftoff, FULL_ONLY(parkourbot_e_reset_liftoff_jac), 4, 1, 1, 0 },  /* liftoff */
     { 1, 2, 1, 0, -1, -1, 0,
-      parkourbot_e_guard_liftoff_leg_unloaded_jac, parkourbot_e_reset_liftoff_leg_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_jac), 5, 1, 2 },  /* liftoff_leg_unloaded */
+      parkourbot_e_guard_liftoff_leg_unloaded_jac, parkourbot_e_reset_liftoff_leg_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_jac), 5, 1, 2, 0 },  /* liftoff_leg_unloaded */
     { 3, 1, 1, 0, -1, -1, 0,
-      parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac, parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac), 5, 1, 1 },  /* liftoff_leg_unloaded_stance_slip_neg */
+      parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_neg_jac, parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_neg_jac), 5, 1, 1, 0 },  /* liftoff_leg_unloaded_stance_slip_neg */
     { 2, 1, 1, 0, -1, -1, 0,
-      parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac, parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac), 5, 1, 1 },  /* liftoff_leg_unloaded_stance_slip_pos */
+      parkourbot_e_guard_liftoff_leg_unloaded_stance_slip_pos_jac, parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos, FULL_ONLY(parkourbot_e_reset_liftoff_leg_unloaded_stance_slip_pos_jac), 5, 1, 1, 0 },  /* liftoff_leg_unloaded_stance_slip_pos */
     { 3, 2, 1, 0, -1, -1, 0,
-      parkourbot_e_guard_liftoff_stance_slip_neg_jac, parkourbot_e_reset_liftoff_stance_slip_neg, FULL_ONLY(parkourbot_e_reset_liftoff_stance_slip_neg_jac), 4, 1, 2 },  /* liftoff_stance_slip_neg */
+      parkourbot_e_guard_liftoff_stance_slip_neg_jac, parkourbot_e_reset_liftoff_stance_slip_neg, FULL_ONLY(parkourbot_e_reset_liftoff_stance_slip_neg_jac), 4, 1, 2, 0 },  /* liftoff_stance_slip_neg */
     { 2, 2, 1, 0, -1, -1, 0,
-      parkourbot_e_guard_liftoff_stance_slip_pos_jac, parkourbot_e_reset_liftoff_stance_slip_pos, FULL_ONLY(parkourbot_e_reset_liftoff_stance_slip_pos_jac), 4, 1, 2 },  /* liftoff_stance_slip_pos */
+      parkourbot_e_guard_liftoff_stance_slip_pos_jac, parkourbot_e_reset_liftoff_stance_slip_pos, FULL_ONLY(parkourbot_e_reset_liftoff_stance_slip_pos_jac), 4, 1, 2, 0 },  /* liftoff_stance_slip_pos */
     { 1, 3, 1, 0, -1, -1, 0,
-      parkourbot_e_guard_liftoff_unloaded_jac, parkourbot_e_reset_liftoff_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_jac), 10, 1, 3 },  /* liftoff_unloaded */
+      parkourbot_e_guard_liftoff_unloaded_jac, parkourbot_e_reset_liftoff_unloaded, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_jac), 10, 1, 3, 0 },  /* liftoff_unloaded */
     { 3, 3, 1, 0, -1, -1, 0,
-      parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac, parkourbot_e_reset_liftoff_unloaded_stance_slip_neg, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac), 10, 0, 3 },  /* liftoff_unloaded_stance_slip_neg */
+      parkourbot_e_guard_liftoff_unloaded_stance_slip_neg_jac, parkourbot_e_reset_liftoff_unloaded_stance_slip_neg, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_stance_slip_neg_jac), 10, 0, 3, 0 },  /* liftoff_unloaded_stance_slip_neg */
     { 2, 3, 1, 0, -1, -1, 0,
-      parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac, parkourbot_e_reset_liftoff_unloaded_stance_slip_pos, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac), 10, 0, 3 },  /* liftoff_unloaded_stance_slip_pos */
+      parkourbot_e_guard_liftoff_unloaded_stance_slip_pos_jac, parkourbot_e_reset_liftoff_unloaded_stance_slip_pos, FULL_ONLY(parkourbot_e_reset_liftoff_unloaded_stance_slip_pos_jac), 10, 0, 3, 0 },  /* liftoff_unloaded_stance_slip_pos */
     { 1, 4, 1, 3, -1, -2, 0,
-      parkourbot_e_guard_stance_slip_neg_begins_jac, parkourbot_e_reset_stance_slip_neg_begins, FULL_ONLY(parkourbot_e_reset_stance_slip_neg_begins_jac), 13, 0, 4 },  /* stance_slip_neg_begins */
+      parkourbot_e_guard_stance_slip_neg_begins_jac, parkourbot_e_reset_stance_slip_neg_begins, FULL_ONLY(parkourbot_e_reset_stance_slip_neg_begins_jac), 13, 0, 4, 0 },  /* stance_slip_neg_begins */
     { 1, 5, 1, -1, 5, -2, 0,
-      parkourbot_e_guard_stance_slip_neg_inconsistent_jac, NULL, NULL, 14, 0, 4 },  /* stance_slip_neg_inconsistent */
+      parkourbot_e_guard_stance_slip_neg_inconsistent_jac, NULL, NULL, 14, 0, 4, 1 },  /* stance_slip_neg_inconsistent */
     { 3, 4, 1, 2, -1, -3, 0,
-      parkourbot_e_guard_stance_slip_neg_reverses_jac, parkourbot_e_reset_stance_slip_neg_reverses, FULL_ONLY(parkourbot_e_reset_stance_slip_neg_reverses_jac), 15, 0, 4 },  /* stance_slip_neg_reverses */
+      parkourbot_e_guard_stance_slip_neg_reverses_jac, parkourbot_e_reset_stance_slip_neg_reverses, FULL_ONLY(parkourbot_e_reset_stance_slip_neg_reverses_jac), 15, 0, 4, 0 },  /* stance_slip_neg_reverses */
     { 3, 5, 1, 1, -1, -3, 0,
-      parkourbot_e_guard_stance_slip_neg_sticks_jac, parkourbot_e_reset_stance_slip_neg_sticks, FULL_ONLY(parkourbot_e_reset_stance_slip_neg_sticks_jac), 16, 0, 4 },  /* stance_slip_neg_sticks */
+      parkourbot_e_guard_stance_slip_neg_sticks_jac, parkourbot_e_reset_stance_slip_neg_sticks, FULL_ONLY(parkourbot_e_reset_stance_slip_neg_sticks_jac), 16, 0, 4, 1 },  /* stance_slip_neg_sticks */
     { 3, 6, 1, -1, 5, -3, 0,
-      parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac, NULL, NULL, 17, 0, 4 },  /* stance_slip_neg_stops_inconsistently */
+      parkourbot_e_guard_stance_slip_neg_stops_inconsistently_jac, NULL, NULL, 17, 0, 4, 1 },  /* stance_slip_neg_stops_inconsistently */
     { 1, 6, 1, 2, -1, -2, 0,
-      parkourbot_e_guard_stance_slip_pos_begins_jac, parkourbot_e_reset_stance_slip_pos_begins, FULL_ONLY(parkourbot_e_reset_stance_slip_pos_begins_jac), 18, 0, 6 },  /* stance_slip_pos_begins */
+      parkourbot_e_guard_stance_slip_pos_begins_jac, parkourbot_e_reset_stance_slip_pos_begins, FULL_ONLY(parkourbot_e_reset_stance_slip_pos_begins_jac), 18, 0, 6, 0 },  /* stance_slip_pos_begins */
     { 1, 7, 1, -1, 5, -2, 0,
-      parkourbot_e_guard_stance_slip_pos_inconsistent_jac, NULL, NULL, 19, 0, 6 },  /* stance_slip_pos_inconsistent */
+      parkourbot_e_guard_stance_slip_pos_inconsistent_jac, NULL, NULL, 19, 0, 6, 1 },  /* stance_slip_pos_inconsistent */
     { 2, 4, -1, 3, -1, -3, 0,
-      parkourbot_e_guard_stance_slip_pos_reverses_jac, parkourbot_e_reset_stance_slip_pos_reverses, FULL_ONLY(parkourbot_e_reset_stance_slip_pos_reverses_jac), 20, 0, 4 },  /* stance_slip_pos_reverses */
+      parkourbot_e_guard_stance_slip_pos_reverses_jac, parkourbot_e_reset_stance_slip_pos_reverses, FULL_ONLY(parkourbot_e_reset_stance_slip_pos_reverses_jac), 20, 0, 4, 0 },  /* stance_slip_pos_reverses */
     { 2, 5, -1, 1, -1, -3, 0,
-      parkourbot_e_guard_stance_slip_pos_sticks_jac, parkourbot_e_reset_stance_slip_pos_sticks, FULL_ONLY(parkourbot_e_reset_stance_slip_pos_sticks_jac), 21, 0, 4 },  /* stance_slip_pos_sticks */
+      parkourbot_e_guard_stance_slip_pos_sticks_jac, parkourbot_e_reset_stance_slip_pos_sticks, FULL_ONLY(parkourbot_e_reset_stance_slip_pos_sticks_jac), 21, 0, 4, 1 },  /* stance_slip_pos_sticks */
     { 2, 6, -1, -1, 5, -3, 0,
-      parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac, NULL, NULL, 22, 0, 4 },  /* stance_slip_pos_stops_inconsistently */
+      parkourbot_e_guard_stance_slip_pos_stops_inconsistently_jac, NULL, NULL, 22, 0, 4, 1 },  /* stance_slip_pos_stops_inconsistently */
     { 0, 1, 1, 1, -1, -1, 0,
-      parkourbot_e_guard_touchdown_jac, parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 23, 0, 1 }  /* touchdown */
+      parkourbot_e_guard_touchdown_jac, parkourbot_e_reset_touchdown, FULL_ONLY(parkourbot_e_reset_touchdown_jac), 23, 0, 1, 0 }  /* touchdown */
 };
 
 #ifndef PARKOURBOT_RT_ONLY
@@ -961,18 +963,16 @@ static int step_grazes(step_cache* sc, parkourbot_workspace* ws, const phase_inf
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
         casadi_real th;
-        graze_at[i] = back_at[i] = -1;
-        graze_g[i] = 0;
-        if (!active[i]) continue;
-        if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction
-            && !G->param_gated && !GUARDS[ph->guard_ids[G->twin]].param_gated) {
+        if (G->graze_twin && active[G->twin]) {
             /* the same values at the ends: the same suspicion and extremum */
             graze_at[i] = graze_at[G->twin];
             back_at[i] = back_at[G->twin];
             graze_g[i] = graze_g[G->twin];
             continue;
         }
-        if (crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
+        graze_at[i] = back_at[i] = -1;
+        graze_g[i] = 0;
+        if (!active[i] || crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
         th = graze_suspect(G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
         if (th < 0 && G->direction != 0 && G->direction * ws->g[i] >= 0 && G->direction * ws->gnew[i] > 0) {
             /* on its far side at both ends (a guard that must leave its surface before it fires:

@@ -268,6 +268,8 @@ typedef struct {
     int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
     int twin;        /* local index of the phase's first guard with the same expression (itself when none):
                       * a derived mode's copies of one surface share its values, so a step locates it once */
+    int graze_twin;  /* the twin is an earlier guard firing from the same side, neither parameter-gated:
+                      * this guard's graze check is the twin's */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -278,11 +280,11 @@ typedef struct {
 
 static const guard_info GUARDS[RIMLESS_WHEEL_N_GUARDS] = {
     { 0, 0, 1, -1, 2, -1, 0,
-      rimless_wheel_e_guard_lift_off_jac, NULL, NULL, 0, 0, 0 },  /* lift_off */
+      rimless_wheel_e_guard_lift_off_jac, NULL, NULL, 0, 0, 0, 0 },  /* lift_off */
     { 0, 1, -1, 0, -1, -1, 1,
-      rimless_wheel_e_guard_next_spoke_jac, rimless_wheel_e_reset_next_spoke, FULL_ONLY(rimless_wheel_e_reset_next_spoke_jac), 1, 0, 1 },  /* next_spoke */
+      rimless_wheel_e_guard_next_spoke_jac, rimless_wheel_e_reset_next_spoke, FULL_ONLY(rimless_wheel_e_reset_next_spoke_jac), 1, 0, 1, 0 },  /* next_spoke */
     { 0, 2, -1, -1, 3, 3, 0,
-      rimless_wheel_e_guard_rolled_back_jac, NULL, NULL, 2, 0, 2 }  /* rolled_back */
+      rimless_wheel_e_guard_rolled_back_jac, NULL, NULL, 2, 0, 2, 0 }  /* rolled_back */
 };
 
 #ifndef RIMLESS_WHEEL_RT_ONLY
@@ -829,18 +831,16 @@ static int step_grazes(step_cache* sc, rimless_wheel_workspace* ws, const phase_
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
         casadi_real th;
-        graze_at[i] = back_at[i] = -1;
-        graze_g[i] = 0;
-        if (!active[i]) continue;
-        if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction
-            && !G->param_gated && !GUARDS[ph->guard_ids[G->twin]].param_gated) {
+        if (G->graze_twin && active[G->twin]) {
             /* the same values at the ends: the same suspicion and extremum */
             graze_at[i] = graze_at[G->twin];
             back_at[i] = back_at[G->twin];
             graze_g[i] = graze_g[G->twin];
             continue;
         }
-        if (crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
+        graze_at[i] = back_at[i] = -1;
+        graze_g[i] = 0;
+        if (!active[i] || crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
         th = graze_suspect(G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
         if (th < 0 && G->direction != 0 && G->direction * ws->g[i] >= 0 && G->direction * ws->gnew[i] > 0) {
             /* on its far side at both ends (a guard that must leave its surface before it fires:

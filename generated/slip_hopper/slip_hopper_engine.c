@@ -273,6 +273,8 @@ typedef struct {
     int param_gated; /* enabled by the parameters alone (a touch under its reading): off for a whole phase */
     int twin;        /* local index of the phase's first guard with the same expression (itself when none):
                       * a derived mode's copies of one surface share its values, so a step locates it once */
+    int graze_twin;  /* the twin is an earlier guard firing from the same side, neither parameter-gated:
+                      * this guard's graze check is the twin's */
 } guard_info;
 
 /* at_entry of a guard that fires as its phase begins when already past zero (a stick mode
@@ -283,15 +285,15 @@ typedef struct {
 
 static const guard_info GUARDS[SLIP_HOPPER_N_GUARDS] = {
     { 0, 0, -1, 0, -1, -1, 1,
-      slip_hopper_e_guard_apex_jac, slip_hopper_e_reset_apex, FULL_ONLY(slip_hopper_e_reset_apex_jac), 0, 0, 0 },  /* apex */
+      slip_hopper_e_guard_apex_jac, slip_hopper_e_reset_apex, FULL_ONLY(slip_hopper_e_reset_apex_jac), 0, 0, 0, 0 },  /* apex */
     { 1, 0, 1, -1, 3, -1, 0,
-      slip_hopper_e_guard_fall_jac, NULL, NULL, 1, 0, 0 },  /* fall */
+      slip_hopper_e_guard_fall_jac, NULL, NULL, 1, 0, 0, 0 },  /* fall */
     { 1, 1, 1, 0, -1, -1, 0,
-      slip_hopper_e_guard_liftoff_jac, slip_hopper_e_reset_liftoff, FULL_ONLY(slip_hopper_e_reset_liftoff_jac), 2, 0, 1 },  /* liftoff */
+      slip_hopper_e_guard_liftoff_jac, slip_hopper_e_reset_liftoff, FULL_ONLY(slip_hopper_e_reset_liftoff_jac), 2, 0, 1, 0 },  /* liftoff */
     { 1, 2, -1, -1, 4, -1, 0,
-      slip_hopper_e_guard_stumble_jac, NULL, NULL, 3, 0, 2 },  /* stumble */
+      slip_hopper_e_guard_stumble_jac, NULL, NULL, 3, 0, 2, 0 },  /* stumble */
     { 0, 1, 1, 1, -1, -1, 0,
-      slip_hopper_e_guard_touchdown_jac, slip_hopper_e_reset_touchdown, FULL_ONLY(slip_hopper_e_reset_touchdown_jac), 4, 0, 1 }  /* touchdown */
+      slip_hopper_e_guard_touchdown_jac, slip_hopper_e_reset_touchdown, FULL_ONLY(slip_hopper_e_reset_touchdown_jac), 4, 0, 1, 0 }  /* touchdown */
 };
 
 #ifndef SLIP_HOPPER_RT_ONLY
@@ -844,18 +846,16 @@ static int step_grazes(step_cache* sc, slip_hopper_workspace* ws, const phase_in
     for (i = 0; i < ph->ng; i++) {
         const guard_info* G = &GUARDS[ph->guard_ids[i]];
         casadi_real th;
-        graze_at[i] = back_at[i] = -1;
-        graze_g[i] = 0;
-        if (!active[i]) continue;
-        if (G->twin < i && active[G->twin] && GUARDS[ph->guard_ids[G->twin]].direction == G->direction
-            && !G->param_gated && !GUARDS[ph->guard_ids[G->twin]].param_gated) {
+        if (G->graze_twin && active[G->twin]) {
             /* the same values at the ends: the same suspicion and extremum */
             graze_at[i] = graze_at[G->twin];
             back_at[i] = back_at[G->twin];
             graze_g[i] = graze_g[G->twin];
             continue;
         }
-        if (crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
+        graze_at[i] = back_at[i] = -1;
+        graze_g[i] = 0;
+        if (!active[i] || crossed(ws->g[i], ws->gnew[i], G->direction)) continue;
         th = graze_suspect(G->direction, h, ws->g[i], ws->gnew[i], ws->r[i], ws->rnew[i]);
         if (th < 0 && G->direction != 0 && G->direction * ws->g[i] >= 0 && G->direction * ws->gnew[i] > 0) {
             /* on its far side at both ends (a guard that must leave its surface before it fires:
