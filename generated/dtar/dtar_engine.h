@@ -282,7 +282,8 @@ int dtar_rt_advance(dtar_rt_state* st, dtar_workspace* ws, casadi_real dt, int s
 #define DTAR_RT_MAX_RHS(substeps, max_events) \
     (1 + 15 * ((substeps) + (max_events)) + 4 * (1 + (max_events)) + (max_events))
 /* per step and guard: 40 to locate a crossing, or for a suspected graze 40 to find its extremum
- * (with a rate each) and 40 to locate its crossing; one more rate at each step's end */
+ * (with a rate each) and 40 to locate its crossing; one more rate at each step's end (and one at
+ * each phase entry, one per probe) */
 #define DTAR_RT_MAX_GUARD_EVALS (80 * DTAR_NG_MAX)
 #define DTAR_RT_MAX_RATE_EVALS (1 + 40 * DTAR_NG_MAX)
 
