@@ -227,8 +227,13 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
         # the first guard of the phase with the same expression (a derived mode's copies of one
         # surface): its values are this one's, so a step locates the surface once
         twin = next(k for k, gg in enumerate(same_phase) if desc["guards"][gg]["expr"] == gd["expr"])
+        tw = same_phase[twin]
+        # ... and its graze check is its twin's when both fire from the same side and neither waits
+        # for a parameter gate (the same values and rates at a step's ends)
+        graze_twin = twin < local and int(desc["guards"][tw]["direction"]) == int(gd["direction"]) \
+            and g not in gated and tw not in gated
         g_ctx.append({"name": g, "NAME": _c_ident(g), "index": gi, "phase": phases.index(gd["phase"]),
-                      "local": local, "twin": twin, "direction": int(gd["direction"]),
+                      "local": local, "twin": twin, "graze_twin": graze_twin, "direction": int(gd["direction"]),
                       "next": -1 if gd["next"] is None else phases.index(gd["next"]),
                       "outcome": -1 if gd["outcome"] is None else oc(gd["outcome"]),
                       "at_entry": -1 if not gd.get("at_entry") else -2 if gd["at_entry"] == "fire" else -3 if gd["at_entry"] == "leave_first" \
@@ -251,8 +256,9 @@ def engine_context(name: str, desc: dict, fns: list) -> dict:
                       "state": sd["state"]})
     nx_max = max(p["nx"] for p in ph_ctx)
     # what the real-time stepper calls: a real-time-only build sizes its call buffers by these
-    rt_names = {f"{name}_e_{ph}_{k}" for ph in phases for k in ("pre", "f", "fg", "guards")}
+    rt_names = {f"{name}_e_{ph}_{k}" for ph in phases for k in ("pre", "f", "fg", "guards", "enabled", "rates", "times")}
     rt_names |= {f"{name}_e_reset_{g}" for g in guards}
+    rt_names |= {f"{name}_e_guard_{g}_jac" for g in guards}     # starts_across's test of a guard at rest
     rt_fns = [f for f in fns if f.name() in rt_names]
     return {
         "name": name, "NAME": name.upper(), "version": ENGINE_VERSION,

@@ -45,29 +45,29 @@ extern "C" {
 #endif
 
 #define PARKOURBOT_ENGINE_VERSION 4
-#define PARKOURBOT_NP 12
+#define PARKOURBOT_NP 13
 /* the parameters followed by the phase's parameter-only subexpressions (modelgen.sxrewrite) */
-#define PARKOURBOT_NPC_MAX 16
+#define PARKOURBOT_NPC_MAX 17
 #define PARKOURBOT_NX_MAX 6
 #define PARKOURBOT_NXA_MAX 6
-#define PARKOURBOT_NG_MAX 4
+#define PARKOURBOT_NG_MAX 8
 #define PARKOURBOT_NS_MAX 2
-#define PARKOURBOT_N_PHASES 2
-#define PARKOURBOT_N_GUARDS 6
+#define PARKOURBOT_N_PHASES 4
+#define PARKOURBOT_N_GUARDS 24
 #define PARKOURBOT_N_SECTIONS 1
-#define PARKOURBOT_N_OUTCOMES 13
+#define PARKOURBOT_N_OUTCOMES 14
 /* CasADi call buffers: the largest of the functions a build calls */
 #ifdef PARKOURBOT_RT_ONLY
-#define PARKOURBOT_SZ_ARG 2
+#define PARKOURBOT_SZ_ARG 3
 #define PARKOURBOT_SZ_RES 2
 #define PARKOURBOT_SZ_IW 1
-#define PARKOURBOT_SZ_W 16
+#define PARKOURBOT_SZ_W 74
 #define PARKOURBOT_N_STAGE_STATES 1      /* the stage states are kept for the variational equations only */
 #else
 #define PARKOURBOT_SZ_ARG 3
 #define PARKOURBOT_SZ_RES 2
 #define PARKOURBOT_SZ_IW 1
-#define PARKOURBOT_SZ_W 20
+#define PARKOURBOT_SZ_W 91
 #define PARKOURBOT_N_STAGE_STATES 12
 #endif
 /* events kept in the workspace's log per call (later ones are counted, not kept) */
@@ -87,20 +87,41 @@ extern "C" {
 #define PARKOURBOT_P_zeta0_hat 8
 #define PARKOURBOT_P_c_t 9
 #define PARKOURBOT_P_liftoff_reading 10
-#define PARKOURBOT_P_sweep 11
+#define PARKOURBOT_P_mu_wall 11
+#define PARKOURBOT_P_sweep 12
 
 enum parkourbot_phase {
     PARKOURBOT_PHASE_FLIGHT = 0,  /* state: x, y, x_dot, y_dot */
-    PARKOURBOT_PHASE_STANCE = 1  /* state: zeta, psi, zeta_dot, psi_dot, x_foot, y_foot */
+    PARKOURBOT_PHASE_STANCE = 1,  /* state: zeta, psi, zeta_dot, psi_dot, x_foot, y_foot */
+    PARKOURBOT_PHASE_STANCE_SLIP_POS = 2,  /* state: x, y, x_dot, y_dot, x_foot, y_foot */
+    PARKOURBOT_PHASE_STANCE_SLIP_NEG = 3  /* state: x, y, x_dot, y_dot, x_foot, y_foot */
 };
 
 enum parkourbot_guard {
     PARKOURBOT_GUARD_COLLAPSE = 0,
-    PARKOURBOT_GUARD_FALL_BACK = 1,
-    PARKOURBOT_GUARD_LIFTOFF = 2,
-    PARKOURBOT_GUARD_LIFTOFF_LEG_UNLOADED = 3,
-    PARKOURBOT_GUARD_LIFTOFF_UNLOADED = 4,
-    PARKOURBOT_GUARD_TOUCHDOWN = 5
+    PARKOURBOT_GUARD_COLLAPSE_STANCE_SLIP_NEG = 1,
+    PARKOURBOT_GUARD_COLLAPSE_STANCE_SLIP_POS = 2,
+    PARKOURBOT_GUARD_FALL_BACK = 3,
+    PARKOURBOT_GUARD_LIFTOFF = 4,
+    PARKOURBOT_GUARD_LIFTOFF_LEG_UNLOADED = 5,
+    PARKOURBOT_GUARD_LIFTOFF_LEG_UNLOADED_STANCE_SLIP_NEG = 6,
+    PARKOURBOT_GUARD_LIFTOFF_LEG_UNLOADED_STANCE_SLIP_POS = 7,
+    PARKOURBOT_GUARD_LIFTOFF_STANCE_SLIP_NEG = 8,
+    PARKOURBOT_GUARD_LIFTOFF_STANCE_SLIP_POS = 9,
+    PARKOURBOT_GUARD_LIFTOFF_UNLOADED = 10,
+    PARKOURBOT_GUARD_LIFTOFF_UNLOADED_STANCE_SLIP_NEG = 11,
+    PARKOURBOT_GUARD_LIFTOFF_UNLOADED_STANCE_SLIP_POS = 12,
+    PARKOURBOT_GUARD_STANCE_SLIP_NEG_BEGINS = 13,
+    PARKOURBOT_GUARD_STANCE_SLIP_NEG_INCONSISTENT = 14,
+    PARKOURBOT_GUARD_STANCE_SLIP_NEG_REVERSES = 15,
+    PARKOURBOT_GUARD_STANCE_SLIP_NEG_STICKS = 16,
+    PARKOURBOT_GUARD_STANCE_SLIP_NEG_STOPS_INCONSISTENTLY = 17,
+    PARKOURBOT_GUARD_STANCE_SLIP_POS_BEGINS = 18,
+    PARKOURBOT_GUARD_STANCE_SLIP_POS_INCONSISTENT = 19,
+    PARKOURBOT_GUARD_STANCE_SLIP_POS_REVERSES = 20,
+    PARKOURBOT_GUARD_STANCE_SLIP_POS_STICKS = 21,
+    PARKOURBOT_GUARD_STANCE_SLIP_POS_STOPS_INCONSISTENTLY = 22,
+    PARKOURBOT_GUARD_TOUCHDOWN = 23
 };
 
 /* outcomes: the same names as climb.planner (Trajectory.outcome) */
@@ -110,14 +131,15 @@ enum parkourbot_outcome {
     PARKOURBOT_NEVER_LIFTED_OFF = 2,
     PARKOURBOT_LEG_COLLAPSED = 3,
     PARKOURBOT_FELL_BACK_TO_TAKEOFF_WALL = 4,
-    PARKOURBOT_LEFT_FRICTION_CONE = 5,
-    PARKOURBOT_INTEGRATION_FAILED = 6,
-    PARKOURBOT_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 7,
-    PARKOURBOT_STEP_LIMIT_REACHED = 8,
-    PARKOURBOT_SECTION_NOT_REACHED = 9,
-    PARKOURBOT_TOO_MANY_EVENTS = 10,
-    PARKOURBOT_INVALID_INPUT = 11,
-    PARKOURBOT_GRAZING_EVENT = 12
+    PARKOURBOT_NO_CONSISTENT_CONTACT_MODE = 5,
+    PARKOURBOT_LEFT_FRICTION_CONE = 6,
+    PARKOURBOT_INTEGRATION_FAILED = 7,
+    PARKOURBOT_MASS_MATRIX_NOT_POSITIVE_DEFINITE = 8,
+    PARKOURBOT_STEP_LIMIT_REACHED = 9,
+    PARKOURBOT_SECTION_NOT_REACHED = 10,
+    PARKOURBOT_TOO_MANY_EVENTS = 11,
+    PARKOURBOT_INVALID_INPUT = 12,
+    PARKOURBOT_GRAZING_EVENT = 13
 };
 
 enum parkourbot_section {
@@ -162,6 +184,13 @@ typedef struct {
     /* right-hand side evaluations, accepted and rejected steps of the last call (reset by every
      * call, so bounded by one call's work; 64 bits, so no limit of the options can overflow them) */
     unsigned long long n_steps, n_rejected, n_rhs;
+    /* guard rates dg/dt at the start and the end of the step, and at a point inside it, with the
+     * state's rate there (the graze check: a guard that crosses zero and comes back inside one
+     * step), and a guard's gradient (a guard at rest on its surface at a phase start) */
+    casadi_real r[PARKOURBOT_NG_MAX], rnew[PARKOURBOT_NG_MAX], rtmp[PARKOURBOT_NG_MAX];
+    casadi_real ftmp[PARKOURBOT_NXA_MAX];
+    casadi_real dg[PARKOURBOT_NX_MAX];
+    int active[PARKOURBOT_NG_MAX];          /* the real-time stepper's watched guards of its phase */
 #ifndef PARKOURBOT_RT_ONLY
     casadi_real nt[2];
     /* variational equations: Phi = dx/ds (nx x ns, column-major) */
@@ -171,12 +200,7 @@ typedef struct {
     casadi_real Kphi[12][PARKOURBOT_NX_MAX * PARKOURBOT_NS_MAX];
     casadi_real jac[PARKOURBOT_NX_MAX * PARKOURBOT_NX_MAX];
     casadi_real jac2[PARKOURBOT_NX_MAX * PARKOURBOT_NX_MAX];
-    casadi_real dg[PARKOURBOT_NX_MAX];
     casadi_real mass[2 * 2];
-    /* guard rates dg/dt at the start and the end of the step, and at a point inside it (the
-     * graze check: a guard that crosses zero and comes back inside one step) */
-    casadi_real r[PARKOURBOT_NG_MAX], rnew[PARKOURBOT_NG_MAX], rtmp[PARKOURBOT_NG_MAX];
-    casadi_real ftmp[PARKOURBOT_NXA_MAX];
     /* state after the last call */
     int phase;
     casadi_real t;
@@ -206,6 +230,11 @@ typedef struct {
     int last_guard;           /* guard of the last event located in the last advance, -1 none */
     int n_events;             /* events located in the last advance (resets and the final one) */
     unsigned long long periods;    /* advances that completed since rt_init (64 bits: no wrap) */
+    /* the last advance's work besides its steps (see PARKOURBOT_RT_MAX_RHS): dense outputs prepared
+     * (a step with a crossing or a suspected graze, at most one a step) and probes of a guard at
+     * rest on its surface at a phase start (4 right-hand sides each) */
+    int n_dense, n_probes;
+    int phase_start;          /* x is its phase's first state (rt_init, a reset): guards at rest are probed */
 } parkourbot_rt_state;
 
 extern const char* const parkourbot_outcome_names[PARKOURBOT_N_OUTCOMES];
@@ -280,20 +309,31 @@ int parkourbot_rt_init(parkourbot_rt_state* st, int phase, const casadi_real* x,
  * locating the events on the steps' dense output (guards with their directions, resets,
  * outcomes; section-only guards, timeouts, the friction cone and the mass-matrix check are left
  * out) and finishing the step an event splits, so the state is at t + dt when it returns
- * completed. At most max_events resets a call: one more event ends the run as too_many_events
- * at that event (st->t, st->x before it; st->last_guard its guard); a guard with an outcome ends
- * it with that outcome; bad dt, substeps or max_events give invalid_input. Every outcome but
- * completed is sticky (rt_init starts again). Right-hand sides a call, at most
- * PARKOURBOT_RT_MAX_RHS(substeps, max_events); PARKOURBOT_RT_MAX_GUARD_EVALS guard-function
- * evaluations per located event. Returns st->outcome. */
+ * completed. No event is missed inside a step (as the map and simulate calls): a guard whose
+ * values and rates at a step's ends say it may have crossed zero and come back (from either
+ * side) has its extremum checked on the dense output, and a guard at rest on its surface as its
+ * phase begins whose rate turns across it crosses there. At most max_events resets a call: one
+ * more event ends the run as too_many_events at that event (st->t, st->x before it;
+ * st->last_guard its guard); a guard with an outcome ends it with that outcome; bad dt, substeps
+ * or max_events give invalid_input. Every outcome but completed is sticky (rt_init starts again).
+ * Right-hand sides a call, at most PARKOURBOT_RT_MAX_RHS(substeps, max_events); per step at most
+ * PARKOURBOT_RT_MAX_GUARD_EVALS guard-function and PARKOURBOT_RT_MAX_RATE_EVALS guard-rate
+ * evaluations. Returns st->outcome. */
 int parkourbot_rt_advance(parkourbot_rt_state* st, parkourbot_workspace* ws, casadi_real dt, int substeps,
                           int max_events, const parkourbot_options* opt);
 /* the worst case of one rt_advance call: 1 (f at the start) + 12 per step (11 stages and f at
  * the step's end, with the guards) over substeps + max_events steps (each reset adds the step
- * that finishes the split one), 3 (dense output) per located event (max_events + 1) and 1 per
- * reset (f after it) */
-#define PARKOURBOT_RT_MAX_RHS(substeps, max_events) (1 + 12 * (substeps) + 16 * (max_events) + 3)
-#define PARKOURBOT_RT_MAX_GUARD_EVALS (40 * PARKOURBOT_NG_MAX)
+ * that finishes the split one), 3 per dense output (at most one a step), 4 per probe of a guard
+ * at rest on its surface (at most one at the start and one after each reset) and 1 per reset (f
+ * after it). Exactly, a call with n steps, d dense outputs (st->n_dense), q probes (st->n_probes)
+ * and e resets: 1 + 12 n + 3 d + 4 q + e */
+#define PARKOURBOT_RT_MAX_RHS(substeps, max_events) \
+    (1 + 15 * ((substeps) + (max_events)) + 4 * (1 + (max_events)) + (max_events))
+/* per step and guard: 40 to locate a crossing, or for a suspected graze 40 to find its extremum
+ * (with a rate each) and 40 to locate its crossing; one more rate at each step's end (and one at
+ * each phase entry, one per probe) */
+#define PARKOURBOT_RT_MAX_GUARD_EVALS (80 * PARKOURBOT_NG_MAX)
+#define PARKOURBOT_RT_MAX_RATE_EVALS (1 + 40 * PARKOURBOT_NG_MAX)
 
 #ifdef __cplusplus
 }
