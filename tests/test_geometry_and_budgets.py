@@ -168,7 +168,17 @@ def test_run_time_solves_give_the_numbers_of_the_closed_forms(tmp_path, monkeypa
     from climb.modelgen.emit import write_spec
     from climb.planner.sim.model import load_model
     monkeypatch.setattr(linsolve, "CLOSED_FORM_BUDGET", 0)
-    write_spec(spec_path(name), tmp_path)
+    spec = spec_path(name)
+    if name == "parkourbot":
+        # the foot's slip modes need the leg force in closed form (modelgen.massless_slip refuses a
+        # run-time solve with a one-line SpecError): the spec without its friction line, compared on
+        # every function the two share
+        text = spec.read_text()
+        assert 'friction = "mu_wall"' in text
+        spec = tmp_path / "spec" / "parkourbot.toml"
+        spec.parent.mkdir()
+        spec.write_text(text.replace('friction = "mu_wall"', ""))
+    write_spec(spec, tmp_path)
     run_time, closed = load_model(name, root=tmp_path), load_model(name)
     eq = (tmp_path / name / "equations.md").read_text()
     assert "solve $A x = b$ at run time" in eq                               # impacts, coordinate changes
@@ -179,6 +189,9 @@ def test_run_time_solves_give_the_numbers_of_the_closed_forms(tmp_path, monkeypa
     compared = 0
     groups = np.array(closed.f("params_to_groups")(p)).ravel()
     for fname, f in sorted(closed.functions.items()):
+        if name == "parkourbot" and fname not in run_time.functions:
+            assert "slip" in fname, fname          # only the foot's slip modes are not shared
+            continue
         if fname.endswith("_rhs_nd"):          # the nondimensional equations (lambda_hat of the legs)
             for _ in range(4):
                 xh = rng.uniform(-1, 1, f.size1_in(0))
