@@ -55,7 +55,7 @@ def _dim(dims):
 def read_drawing(r, raw, *, params, coords, clock, prescribed, bodies, contacts, phases, flips, scales):
     """The checked Drawing of a spec's [drawing] table (None when the spec has none).
 
-    r: the spec reader (modelgen.spec_reader._Reader), for its expression and error helpers."""
+    r: the spec reader (modelgen.toml_values.Reader), for its expression and error helpers."""
     if raw is None:
         return None
     d = r.table("drawing", raw)

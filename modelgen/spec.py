@@ -161,6 +161,9 @@ class Guard:
     # the spec guard a derived one stands for (the release from a slip mode is a "release"):
     # sections and stops on a guard count its whole family
     family: str | None = None
+    # in the phase after a bounce (modelgen.friction.bounced_phases) this guard is an impact
+    # instead: {"name", "next", "reset", "description"} (the tip returns to the wall it bounced from)
+    after_bounce: dict | None = None
 
 
 @dataclass
